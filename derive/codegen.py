@@ -1,0 +1,360 @@
+"""The one place that writes files: C99 sources, header and manifest of a task.
+
+Pattern (acados' GenerateContext): derivations only return ``casadi.Function`` objects;
+``CodegenContext.add`` registers them with their port documentation; ``finalize`` writes
+``<name>.c``, ``<name>.h`` and ``manifest.json`` into one folder.
+
+The C consists of CasADi's CodeGenerator output (entry points ``<name>_<fn>``, ``_work``,
+``_sparsity_*``...) and, on top, a typed interface per function written here::
+
+    int <name>_<fn>_eval(const <name>_<fn>_in* in, <name>_<fn>_out* out,
+                         <name>_<fn>_workspace* work);
+    int <name>_<fn>_eval_batch(long n, const <name>_<fn>_in* in, <name>_<fn>_out* out,
+                               <name>_<fn>_workspace* work, int* status);
+
+``_in``/``_out`` are structs of fixed-size dense column-major arrays, ``_workspace`` holds CasADi's
+work vectors, sized at generation time: the caller owns every buffer, nothing is allocated.
+Status: 0 ok, < 0 error (see ``STATUS_CODES``); on error every output is zero.
+
+CasADi's output is post-processed in two ways only: a banner naming the task and the derive
+modules, and ``(void)`` casts for the parameters CasADi leaves unused, so that the file compiles
+under ``-std=c99 -pedantic -Wall -Wextra -Werror``.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import json
+import re
+import tempfile
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import casadi as cs
+
+from . import robot as robot_derivations
+from .ports import Port
+from .task import Task
+
+STATUS_CODES = {
+    0: "OK",
+    -1: "NULL_POINTER",
+    -2: "NONFINITE_INPUT",
+    -3: "NONFINITE_OUTPUT",
+    -4: "EVAL_FAILED",
+}
+STATUS_MEANING = {
+    "OK": "success",
+    "NULL_POINTER": "an argument pointer is NULL",
+    "NONFINITE_INPUT": "an input holds NaN or Inf; outputs are zero",
+    "NONFINITE_OUTPUT": "the result is not finite (singular configuration?); outputs are zero",
+    "EVAL_FAILED": "the CasADi kernel returned an error; outputs are zero",
+}
+TOOLS = ("hybridgen", "casadi", "sympy", "pin", "example-robot-data")
+
+
+def sx_operation_count(fn: cs.Function) -> int:
+    """Number of arithmetic operations in an SX function's algorithm (inputs, outputs and
+    constants excluded)."""
+    skip = {cs.OP_INPUT, cs.OP_OUTPUT, cs.OP_CONST, cs.OP_PARAMETER}
+    return sum(1 for k in range(fn.n_instructions()) if fn.instruction_id(k) not in skip)
+
+
+def tool_versions() -> dict[str, str]:
+    return {tool: importlib.metadata.version(tool) for tool in TOOLS}
+
+
+def _shape(sp: cs.Sparsity) -> list[int]:
+    """Manifest shape: [n] for a column vector, [rows, cols] otherwise."""
+    return [sp.size1()] if sp.size2() == 1 else [sp.size1(), sp.size2()]
+
+
+@dataclass(frozen=True)
+class Registered:
+    fn: cs.Function  # renamed to "<task>_<fn>"
+    short: str
+    ports: Mapping[str, Port]
+    module: str
+
+
+_FUNC_DEF = re.compile(r"^(?:static |CASADI_SYMBOL_EXPORT )?[\w \*]*?\b\w+\(([^;(){}]*)\)\s*\{\s*$")
+
+
+def _void_unused_parameters(code: str) -> str:
+    """Insert ``(void)p;`` at the top of each C function body for parameters it never uses."""
+    lines = code.split("\n")
+    out: list[str] = []
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        out.append(line)
+        match = _FUNC_DEF.match(line)
+        i += 1
+        if not match or match.group(1).strip() in ("", "void"):
+            continue
+        depth, j = 1, i
+        while j < len(lines) and depth > 0:
+            depth += lines[j].count("{") - lines[j].count("}")
+            j += 1
+        body = "\n".join(lines[i:j])
+        names = [re.findall(r"\w+", p)[-1] for p in match.group(1).split(",")]
+        unused = [n for n in names if not re.search(rf"\b{n}\b", body)]
+        if unused:
+            out.append("  " + " ".join(f"(void){n};" for n in unused))
+    return "\n".join(out)
+
+
+class CodegenContext:
+    """Collects the functions of one task and writes them (``finalize``)."""
+
+    def __init__(self, name: str, banner: str, manifest_header: Mapping[str, object]):
+        self.name = name
+        self.banner = banner
+        self.manifest_header = dict(manifest_header)
+        self.functions: list[Registered] = []
+
+    def add(self, fn: cs.Function, ports: Mapping[str, Port], module: str) -> None:
+        """Register ``fn`` (named after its content, e.g. "dynamics") as ``<task>_<fn>``."""
+        for port in list(fn.name_in()) + list(fn.name_out()):
+            if port not in ports:
+                raise KeyError(f"{fn.name()}: port '{port}' has no documentation")
+        ins = fn.sx_in()
+        renamed = cs.Function(
+            f"{self.name}_{fn.name()}", ins, fn.call(ins), fn.name_in(), fn.name_out(),
+            {"cse": True},
+        )
+        self.functions.append(Registered(renamed, fn.name(), ports, module))
+
+    # --- writing ----------------------------------------------------------------------------
+
+    def finalize(self, out_dir: str | Path) -> Path:
+        """Write ``<out_dir>/<name>.c``, ``.h`` and ``manifest.json``; returns ``out_dir``."""
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        c_code, h_code = self._casadi_sources()
+        (out / f"{self.name}.c").write_text(self._c_file(c_code))
+        (out / f"{self.name}.h").write_text(self._h_file(h_code))
+        manifest = json.dumps(self.manifest(), indent=2, ensure_ascii=False)
+        (out / "manifest.json").write_text(manifest + "\n")
+        return out
+
+    def _casadi_sources(self) -> tuple[str, str]:
+        gen = cs.CodeGenerator(
+            self.name, {"with_header": True, "prefix": f"{self.name}_", "verbose": False}
+        )
+        for reg in self.functions:
+            gen.add(reg.fn)
+        with tempfile.TemporaryDirectory() as tmp:
+            gen.generate(tmp + "/")
+            c_code = Path(tmp, f"{self.name}.c").read_text()
+            h_code = Path(tmp, f"{self.name}.h").read_text()
+        return c_code, h_code
+
+    def _comment_banner(self) -> str:
+        return "/* " + "\n * ".join(self.banner.split("\n")) + "\n */\n"
+
+    def _c_file(self, casadi_c: str) -> str:
+        typed = [f'#include "{self.name}.h"', "", "/* ---- hybridgen typed interface ---- */", ""]
+        for reg in self.functions:
+            typed.append(self._typed_definitions(reg))
+        return (
+            self._comment_banner()
+            + _void_unused_parameters(casadi_c)
+            + "\n"
+            + "\n".join(typed)
+        )
+
+    def _h_file(self, casadi_h: str) -> str:
+        guard = f"{self.name.upper()}_H"
+        decl = [f"#ifndef {guard}", f"#define {guard}", "", "#include <stddef.h>", ""]
+        decl.append(casadi_h)
+        decl.append("#ifdef __cplusplus\nextern \"C\" {\n#endif\n")
+        decl.append("/* ---- hybridgen typed interface ---- */")
+        decl.append("/* Status codes of every *_eval function (< 0: error, outputs zero). */")
+        for code, label in STATUS_CODES.items():
+            decl.append(f"#define {self.name.upper()}_STATUS_{label} ({code})"
+                        f"  /* {STATUS_MEANING[label]} */")
+        decl.append("")
+        for reg in self.functions:
+            decl.append(self._typed_declarations(reg))
+        decl.append("#ifdef __cplusplus\n} /* extern \"C\" */\n#endif\n")
+        decl.append(f"#endif /* {guard} */")
+        return self._comment_banner() + "\n".join(decl) + "\n"
+
+    def _members(self, reg: Registered, inputs: bool) -> list[tuple[str, int, str]]:
+        fn = reg.fn
+        n = fn.n_in() if inputs else fn.n_out()
+        result = []
+        for k in range(n):
+            name = fn.name_in(k) if inputs else fn.name_out(k)
+            sp = fn.sparsity_in(k) if inputs else fn.sparsity_out(k)
+            port = reg.ports[name]
+            shape = "x".join(str(s) for s in _shape(sp))
+            result.append((name, sp.numel(), f"{name}[{shape}] {port.description} [{port.unit}]"))
+        return result
+
+    def _typed_declarations(self, reg: Registered) -> str:
+        f = reg.fn.name()
+        lines = [f"/* {f}: {reg.fn.name_in()} -> {reg.fn.name_out()}; derived in {reg.module}."]
+        lines.append("   Arrays are dense, column-major. */")
+        for kind, inputs in (("in", True), ("out", False)):
+            lines.append("typedef struct {")
+            for name, numel, doc in self._members(reg, inputs):
+                lines.append(f"  casadi_real {name}[{numel}];  /* {doc} */")
+            lines.append(f"}} {f}_{kind};")
+        lines += [
+            "typedef struct {",
+            f"  const casadi_real* arg[{f}_SZ_ARG];",
+            f"  casadi_real* res[{f}_SZ_RES];",
+            f"  casadi_int iw[{f}_SZ_IW + 1];",
+            f"  casadi_real w[{f}_SZ_W + 1];",
+            f"}} {f}_workspace;",
+            f"/* Evaluate {f}; returns a {self.name.upper()}_STATUS_* code. */",
+            f"int {f}_eval(const {f}_in* in, {f}_out* out, {f}_workspace* work);",
+            "/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the",
+            "   most negative status. */",
+            f"int {f}_eval_batch(long n, const {f}_in* in, {f}_out* out, {f}_workspace* work,"
+            " int* status);",
+            f"/* sizeof of {f}_in (which = 0), {f}_out (1), {f}_workspace (2); 0 otherwise. */",
+            f"size_t {f}_sizeof(int which);",
+            "",
+        ]
+        return "\n".join(lines)
+
+    def _typed_definitions(self, reg: Registered) -> str:
+        f = reg.fn.name()
+        ins = self._members(reg, True)
+        outs = self._members(reg, False)
+        st = self.name.upper() + "_STATUS_"
+        lines = [f"static void {f}_zero({f}_out* out) {{", "  int k;"]
+        for name, numel, _ in outs:
+            lines.append(f"  for (k = 0; k < {numel}; ++k) out->{name}[k] = 0;")
+        lines += ["}", ""]
+        lines += [
+            f"int {f}_eval(const {f}_in* in, {f}_out* out, {f}_workspace* work) {{",
+            "  int k;",
+            "  if (!out) return " + st + "NULL_POINTER;",
+            f"  if (!in || !work) {{ {f}_zero(out); return {st}NULL_POINTER; }}",
+        ]
+        for name, numel, _ in ins:
+            lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(in->{name}[k])) "
+                         f"{{ {f}_zero(out); return {st}NONFINITE_INPUT; }}")
+        for k, (name, _, _) in enumerate(ins):
+            lines.append(f"  work->arg[{k}] = in->{name};")
+        for k, (name, _, _) in enumerate(outs):
+            lines.append(f"  work->res[{k}] = out->{name};")
+        lines.append(f"  if ({f}(work->arg, work->res, work->iw, work->w, 0)) "
+                     f"{{ {f}_zero(out); return {st}EVAL_FAILED; }}")
+        for name, numel, _ in outs:
+            lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(out->{name}[k])) "
+                         f"{{ {f}_zero(out); return {st}NONFINITE_OUTPUT; }}")
+        lines += [f"  return {st}OK;", "}", ""]
+        lines += [
+            f"int {f}_eval_batch(long n, const {f}_in* in, {f}_out* out, {f}_workspace* work,"
+            " int* status) {",
+            "  long k;",
+            "  int s, worst = 0;",
+            "  if (n > 0 && (!in || !out)) return " + st + "NULL_POINTER;",
+            "  for (k = 0; k < n; ++k) {",
+            f"    s = {f}_eval(&in[k], &out[k], work);",
+            "    if (status) status[k] = s;",
+            "    if (s < worst) worst = s;",
+            "  }",
+            "  return worst;",
+            "}",
+            "",
+            f"size_t {f}_sizeof(int which) {{",
+            "  switch (which) {",
+            f"    case 0: return sizeof({f}_in);",
+            f"    case 1: return sizeof({f}_out);",
+            f"    case 2: return sizeof({f}_workspace);",
+            "    default: return 0;",
+            "  }",
+            "}",
+            "",
+        ]
+        return "\n".join(lines)
+
+    # --- manifest ---------------------------------------------------------------------------
+
+    def _port_entries(self, reg: Registered, inputs: bool) -> list[dict[str, Any]]:
+        fn = reg.fn
+        n = fn.n_in() if inputs else fn.n_out()
+        entries: list[dict[str, Any]] = []
+        for k in range(n):
+            name = fn.name_in(k) if inputs else fn.name_out(k)
+            sp = fn.sparsity_in(k) if inputs else fn.sparsity_out(k)
+            port = reg.ports[name]
+            entries.append({
+                "name": name,
+                "shape": _shape(sp),
+                "storage": "column-major",
+                "unit": port.unit,
+                "symbol": port.symbol,
+                "equation": port.equation,
+                "description": port.description,
+            })
+        return entries
+
+    def manifest(self) -> dict[str, object]:
+        functions: dict[str, object] = {}
+        for reg in self.functions:
+            fn = reg.fn
+            sizes = (fn.sz_arg(), fn.sz_res(), fn.sz_iw(), fn.sz_w())
+            functions[reg.short] = {
+                "c_function": f"{fn.name()}_eval",
+                "casadi_function": fn.name(),
+                "derived_in": reg.module,
+                "sx_operations": sx_operation_count(fn),
+                "casadi_work": dict(zip(("sz_arg", "sz_res", "sz_iw", "sz_w"),
+                                        (int(s) for s in sizes), strict=True)),
+                "inputs": self._port_entries(reg, True),
+                "outputs": self._port_entries(reg, False),
+            }
+        return {
+            **self.manifest_header,
+            "tools": tool_versions(),
+            "status_codes": {str(k): v for k, v in STATUS_CODES.items()},
+            "functions": functions,
+        }
+
+
+def generate(task: Task, out_dir: str | Path) -> Path:
+    """Derive every function the task lists and write the task folder ``out_dir``."""
+    robot = task.robot
+    banner = (
+        f"{task.name}: generated by hybridgen {importlib.metadata.version('hybridgen')} from "
+        f"{task.file_name or 'the command line'} "
+        f"(robot {task.robot_source}, frame {robot.frame}).\n"
+        f"Derived in {robot_derivations.__name__}; emitted by CasADi "
+        f"{importlib.metadata.version('casadi')}.\n"
+        "Do not edit: regenerate with `make codegen`."
+    )
+    header = {
+        "task": {
+            "name": task.name,
+            "file": task.file_name,
+            "description": task.description,
+            "sha256": task.digest,
+        },
+        "robot": {
+            "source": task.robot_source,
+            "model_sha256": robot.model_hash,
+            "frame": robot.frame,
+            "nq": robot.nq,
+            "nv": robot.nv,
+            "gravity": [float(x) for x in robot.model.gravity.linear],
+            "joints": [
+                {"name": j.name, "kind": j.kind, "axis": list(j.axis), "idx_q": j.idx_q,
+                 "idx_v": j.idx_v, "unit": j.unit}
+                for j in robot.joints
+            ],
+        },
+    }
+    ctx = CodegenContext(task.name, banner, header)
+    for short in task.functions:
+        ctx.add(robot_derivations.DERIVATIONS[short](robot), robot_derivations.PORTS,
+                robot_derivations.__name__)
+    return ctx.finalize(out_dir)

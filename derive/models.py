@@ -1,0 +1,215 @@
+"""Numeric robot models: Pinocchio ``Model`` from a URDF or an example-robot-data robot.
+
+This is where a robot enters hybridgen. The model is built with Pinocchio's URDF parser (fixed
+joints are merged into their parent body and become frames), joints may be locked at given
+positions (``pinocchio.buildReducedModel``), and the joint types are checked against what the
+symbolic algorithms of ``hybridgen.derive.robot`` support.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.metadata
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+
+class ModelError(ValueError):
+    """A robot description that hybridgen cannot use; the message names the offending item."""
+
+
+# Joint short names -> (kind, axis); kind: "revolute", "prismatic" or "continuous" (nq = 2:
+# cos, sin).
+_ALIGNED = {
+    "JointModelRX": ("revolute", (1.0, 0.0, 0.0)),
+    "JointModelRY": ("revolute", (0.0, 1.0, 0.0)),
+    "JointModelRZ": ("revolute", (0.0, 0.0, 1.0)),
+    "JointModelPX": ("prismatic", (1.0, 0.0, 0.0)),
+    "JointModelPY": ("prismatic", (0.0, 1.0, 0.0)),
+    "JointModelPZ": ("prismatic", (0.0, 0.0, 1.0)),
+    "JointModelRUBX": ("continuous", (1.0, 0.0, 0.0)),
+    "JointModelRUBY": ("continuous", (0.0, 1.0, 0.0)),
+    "JointModelRUBZ": ("continuous", (0.0, 0.0, 1.0)),
+}
+_UNALIGNED = {
+    "JointModelRevoluteUnaligned": "revolute",
+    "JointModelPrismaticUnaligned": "prismatic",
+    "JointModelRevoluteUnboundedUnaligned": "continuous",
+}
+
+# example-robot-data robots by short name: path below its robots/ folder.
+EXAMPLE_ROBOTS = {
+    "panda": "panda_description/urdf/panda.urdf",
+    "ur5": "ur_description/urdf/ur5_robot.urdf",
+    "double_pendulum": "double_pendulum_description/urdf/double_pendulum.urdf",
+    "double_pendulum_continuous":
+        "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
+    "finger_edu": "finger_edu_description/robots/finger_edu.urdf",
+}
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One actuated joint of a supported model.
+
+    ``kind`` is "revolute", "prismatic" or "continuous"; ``axis`` the unit axis in the joint frame;
+    ``idx_q``/``idx_v`` its first index in q (nq) and v (nv).
+    """
+
+    name: str
+    kind: str
+    axis: tuple[float, float, float]
+    idx_q: int
+    idx_v: int
+
+    @property
+    def nq(self) -> int:
+        return 2 if self.kind == "continuous" else 1
+
+    @property
+    def unit(self) -> str:
+        """Unit of the joint's velocity coordinate (and of its position, but for continuous
+        joints whose two position coordinates are cos and sin, unitless)."""
+        return "m" if self.kind == "prismatic" else "rad"
+
+
+def joint_infos(model: pin.Model) -> list[JointInfo]:
+    """The model's joints (universe excluded) as ``JointInfo``; raises ``ModelError`` naming the
+    first joint whose type is not supported (floating base, spherical, planar, mimic, ...)."""
+    infos = []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        short = joint.shortname()
+        if short in _ALIGNED:
+            kind, axis = _ALIGNED[short]
+        elif short in _UNALIGNED:
+            # The axis is read off the motion subspace S = [a; 0] or [0; a] (not every joint
+            # type exposes ``axis`` in Python).
+            kind = _UNALIGNED[short]
+            jdata = joint.createData()
+            joint.calc(jdata, pin.neutral(model))
+            S = np.asarray(jdata.S, dtype=float).reshape(6)
+            a = S[:3] if kind == "prismatic" else S[3:]
+            axis = (float(a[0]), float(a[1]), float(a[2]))
+        else:
+            raise ModelError(
+                f"joint '{model.names[jid]}' has type {short}, which hybridgen does not support "
+                "(supported: revolute and prismatic about any axis, continuous, fixed); "
+                "lock it or replace it in the URDF"
+            )
+        infos.append(JointInfo(model.names[jid], kind, axis, joint.idx_q, joint.idx_v))
+    return infos
+
+
+def example_robot_urdf(name_or_path: str) -> Path:
+    """Path of an example-robot-data URDF, by short name (``EXAMPLE_ROBOTS``) or by its path
+    below the package's robots/ folder."""
+    dist = importlib.metadata.distribution("example-robot-data")
+    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+    rel = EXAMPLE_ROBOTS.get(name_or_path, name_or_path)
+    path = root / rel
+    if not path.is_file():
+        raise ModelError(
+            f"example-robot-data has no robot '{name_or_path}' (known names: "
+            f"{', '.join(sorted(EXAMPLE_ROBOTS))}; or give a path below {root})"
+        )
+    return path
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A numeric robot ready for derivation: Pinocchio model (locked joints removed), the
+    operational frame, and a digest of everything that defines it (``model_hash``)."""
+
+    model: pin.Model
+    frame: str
+    frame_id: int
+    joints: tuple[JointInfo, ...]
+    model_hash: str
+
+    @property
+    def nq(self) -> int:
+        return int(self.model.nq)
+
+    @property
+    def nv(self) -> int:
+        return int(self.model.nv)
+
+
+def build_robot(
+    model: pin.Model,
+    frame: str,
+    lock: Sequence[str] = (),
+    lock_positions: Mapping[str, Sequence[float]] | None = None,
+    source_digest: str = "",
+) -> Robot:
+    """Lock joints, check the frame and the joint types, and wrap ``model`` as a ``Robot``.
+
+    ``lock_positions`` maps a locked joint to its configuration (nq_j values); locked joints not
+    listed stay at the model's neutral configuration.
+    """
+    lock_positions = dict(lock_positions or {})
+    for name in list(lock) + list(lock_positions):
+        if not model.existJointName(name):
+            raise ModelError(
+                f"cannot lock joint '{name}': no such joint "
+                f"(joints: {', '.join(model.names[1:])})"
+            )
+    unknown = set(lock_positions) - set(lock)
+    if unknown:
+        raise ModelError(f"lock_positions names joints that are not locked: {sorted(unknown)}")
+    if lock:
+        q_ref = pin.neutral(model)
+        for name, value in lock_positions.items():
+            joint = model.joints[model.getJointId(name)]
+            position = np.atleast_1d(np.asarray(value, dtype=np.float64))
+            if position.shape != (joint.nq,):
+                raise ModelError(
+                    f"lock_positions.{name}: expected {joint.nq} value(s), got {position.size}"
+                )
+            q_ref[joint.idx_q : joint.idx_q + joint.nq] = position
+        model = pin.buildReducedModel(model, [model.getJointId(n) for n in lock], q_ref)
+    if not model.existFrame(frame):
+        names = sorted({f.name for f in model.frames})
+        raise ModelError(f"no frame named '{frame}' in the model (frames: {', '.join(names)})")
+    infos = tuple(joint_infos(model))
+    if not infos:
+        raise ModelError("the model has no movable joint left")
+    h = hashlib.sha256()
+    h.update(source_digest.encode())
+    h.update(repr((frame, sorted(lock), sorted((k, list(v)) for k, v in lock_positions.items())))
+             .encode())
+    return Robot(model, frame, int(model.getFrameId(frame)), infos, h.hexdigest())
+
+
+def load_urdf(
+    urdf: str | Path,
+    frame: str,
+    lock: Sequence[str] = (),
+    lock_positions: Mapping[str, Sequence[float]] | None = None,
+) -> Robot:
+    """Build a ``Robot`` from a URDF file (no geometry is loaded, meshes need not exist)."""
+    path = Path(urdf)
+    if not path.is_file():
+        raise ModelError(f"URDF file not found: {path}")
+    text = path.read_bytes()
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
+    for joint in root.iter("joint"):
+        if joint.find("mimic") is not None and joint.get("name") not in lock:
+            raise ModelError(
+                f"joint '{joint.get('name')}' in {path.name} has type mimic, which hybridgen "
+                "does not support; lock it or remove the <mimic> tag"
+            )
+    try:
+        model = pin.buildModelFromXML(text.decode())
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
+    return build_robot(model, frame, lock, lock_positions, hashlib.sha256(text).hexdigest())

@@ -1,0 +1,20 @@
+"""Documentation of a generated function's inputs and outputs, for the manifest and the header."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Port:
+    """What one input or output of a generated function means.
+
+    ``unit``: SI unit (``a|b`` where it depends on the joint type: revolute | prismatic);
+    ``symbol``: the paper's symbol; ``equation``: the paper equation or identity it satisfies
+    (``"(17), 000"``), empty where none applies; ``description``: one line for the header.
+    """
+
+    unit: str
+    symbol: str
+    equation: str
+    description: str

@@ -1,0 +1,414 @@
+"""Symbolic rigid-body model of a fixed-base robot, on CasADi SX.
+
+Recursive spatial algorithms in local (joint) frames, written after Featherstone's *Rigid Body
+Dynamics Algorithms* and matching Pinocchio's conventions and results (tests/test_robot.py):
+
+- ``SymbolicRobot.rnea``: inverse dynamics tau = M(q) qdd + C(q, qd) qd + g(q) (RNEA, Table 5.1);
+- ``SymbolicRobot.crba``: joint-space inertia M(q) (CRBA, Table 6.2), armature on the diagonal;
+- frame placement oMf, frame Jacobian J (LOCAL_WORLD_ALIGNED, linear rows first) and the
+  Jacobian's time variation J'qd (classical acceleration of the frame at qdd = 0);
+- ``coriolis_matrix``: C(q, qd) from the Christoffel symbols, so that Mdot - 2C is skew-symmetric;
+- ``euler_pose``: X = [x; gamma] with roll-pitch-yaw gamma, P with Y = P Xdot, analytical J_A;
+- ``torque_regressor``: Y(q, qd, qdd) with tau = Y pi over the 10 inertial parameters per body.
+
+Configuration q has Pinocchio's layout (nq entries; a continuous joint contributes cos and sin),
+velocities and torques have nv entries. Derivatives with respect to "q" are taken along the
+tangent space: d/dt q = T(q) qd with T = ``tangent_map`` (nq x nv).
+
+The module-level ``*_function`` builders return ``casadi.Function`` objects with named inputs and
+outputs; ``PORTS`` documents every name for the manifest.
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+
+from .models import JointInfo, Robot
+from .ports import Port
+from .spatial import (
+    Force,
+    Inertia,
+    Motion,
+    Placement,
+    motion_cross_force,
+    motion_cross_motion,
+    rotation_about_axis,
+    sx,
+)
+
+ZERO3 = cs.SX.zeros(3, 1)
+
+
+def _joint_subspace(joint: JointInfo) -> Motion:
+    """Motion subspace S of a 1-DoF joint in its own frame: (0, a) revolute, (a, 0) prismatic."""
+    a = sx(np.reshape(joint.axis, (3, 1)))
+    return (a, ZERO3) if joint.kind == "prismatic" else (ZERO3, a)
+
+
+def _joint_transform(joint: JointInfo, q: cs.SX) -> Placement:
+    """Joint motion M_J(q_i): rotation about or translation along the joint axis."""
+    qi = q[joint.idx_q]
+    if joint.kind == "prismatic":
+        return Placement(cs.SX.eye(3), sx(np.reshape(joint.axis, (3, 1))) * qi)
+    if joint.kind == "continuous":
+        c, s = q[joint.idx_q], q[joint.idx_q + 1]
+    else:
+        c, s = cs.cos(qi), cs.sin(qi)
+    return Placement(rotation_about_axis(np.asarray(joint.axis), c, s), ZERO3)
+
+
+def _dot(a: Motion, b: Force) -> cs.SX:
+    """Pairing <m, f> of a motion and a force (a scalar)."""
+    return cs.dot(a[0], b[0]) + cs.dot(a[1], b[1])
+
+
+def _scale(m: Motion, s: cs.SX) -> Motion:
+    return m[0] * s, m[1] * s
+
+
+def _add(a: Motion, b: Motion) -> Motion:
+    return a[0] + b[0], a[1] + b[1]
+
+
+class SymbolicRobot:
+    """Kinematic tree of ``robot`` evaluated at a symbolic configuration ``q`` (nq).
+
+    The joint placements are built once and shared by every quantity derived from this object,
+    so that M, h, g, J, ... of one configuration form a single expression graph.
+    """
+
+    def __init__(self, robot: Robot, q: cs.SX):
+        if q.shape != (robot.nq, 1):
+            raise ValueError(f"q must be {robot.nq}x1, got {q.shape}")
+        self.robot = robot
+        self.q = q
+        model = robot.model
+        self.parents = [int(p) for p in model.parents]
+        self.S: list[Motion] = [(ZERO3, ZERO3)]
+        self.liMi: list[Placement] = [Placement(cs.SX.eye(3), ZERO3)]
+        self.oMi: list[Placement] = [self.liMi[0]]
+        self.inertia: list[Inertia] = [Inertia(sx(0.0), ZERO3, cs.SX.zeros(3, 3))]
+        for i, joint in enumerate(robot.joints, start=1):
+            self.S.append(_joint_subspace(joint))
+            placement = Placement.from_se3(model.jointPlacements[i]) * _joint_transform(joint, q)
+            self.liMi.append(placement)
+            self.oMi.append(self.oMi[self.parents[i]] * placement)
+            self.inertia.append(Inertia.from_pinocchio(model.inertias[i]))
+        frame = model.frames[robot.frame_id]
+        self.frame_joint = int(frame.parentJoint)
+        self.iMf = Placement.from_se3(frame.placement)
+        self.armature = np.asarray(model.armature, dtype=float)
+
+    @property
+    def n(self) -> int:
+        """Number of joints (= nv: every supported joint has one degree of freedom)."""
+        return len(self.S) - 1
+
+    def _vidx(self, i: int) -> int:
+        return self.robot.joints[i - 1].idx_v
+
+    # --- kinematics -------------------------------------------------------------------------
+
+    def velocities(self, qd: cs.SX) -> list[Motion]:
+        """Body spatial velocities v_i in joint frames: v_i = iXl v_l + S_i qd_i."""
+        v: list[Motion] = [(ZERO3, ZERO3)]
+        for i in range(1, self.n + 1):
+            vp = self.liMi[i].inv_act_motion(v[self.parents[i]])
+            v.append(_add(vp, _scale(self.S[i], qd[self._vidx(i)])))
+        return v
+
+    def accelerations(
+        self, v: list[Motion], qd: cs.SX, qdd: cs.SX | None, a0: Motion
+    ) -> list[Motion]:
+        """Body spatial accelerations a_i = iXl a_l + S_i qdd_i + v_i x S_i qd_i, from a_0."""
+        a: list[Motion] = [a0]
+        for i in range(1, self.n + 1):
+            ai = self.liMi[i].inv_act_motion(a[self.parents[i]])
+            vj = _scale(self.S[i], qd[self._vidx(i)])
+            ai = _add(ai, motion_cross_motion(v[i], vj))
+            if qdd is not None:
+                ai = _add(ai, _scale(self.S[i], qdd[self._vidx(i)]))
+            a.append(ai)
+        return a
+
+    def frame_placement(self) -> Placement:
+        """oMf: pose of the operational frame in the world."""
+        return self.oMi[self.frame_joint] * self.iMf
+
+    def support(self) -> list[int]:
+        """Joints between the root and the frame's parent joint, root first."""
+        chain = []
+        i = self.frame_joint
+        while i > 0:
+            chain.append(i)
+            i = self.parents[i]
+        return chain[::-1]
+
+    def frame_jacobian(self) -> cs.SX:
+        """J (6 x nv), LOCAL_WORLD_ALIGNED: [v_f; w] = J qd with v_f the velocity of the frame
+        origin and w the angular velocity, both in world axes (pinocchio.getFrameJacobian)."""
+        p_f = self.frame_placement().p
+        J = cs.SX.zeros(6, self.n)
+        for j in self.support():
+            vs, ws = self.S[j]
+            oMj = self.oMi[j]
+            w = cs.mtimes(oMj.R, ws)
+            v = cs.mtimes(oMj.R, vs) + cs.cross(w, p_f - oMj.p)
+            J[0:3, self._vidx(j)] = v
+            J[3:6, self._vidx(j)] = w
+        return J
+
+    def frame_jdot_qd(self, qd: cs.SX, v: list[Motion] | None = None) -> cs.SX:
+        """J'qd (6): d/dt(J) qd in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical linear
+        acceleration and the angular acceleration, world axes, at qdd = 0 and without gravity."""
+        v = v if v is not None else self.velocities(qd)
+        a = self.accelerations(v, qd, None, (ZERO3, ZERO3))
+        vf = self.iMf.inv_act_motion(v[self.frame_joint])
+        af = self.iMf.inv_act_motion(a[self.frame_joint])
+        lin = af[0] + cs.cross(vf[1], vf[0])
+        R = self.frame_placement().R
+        return cs.vertcat(cs.mtimes(R, lin), cs.mtimes(R, af[1]))
+
+    # --- dynamics ---------------------------------------------------------------------------
+
+    def rnea(
+        self,
+        qd: cs.SX,
+        qdd: cs.SX | None,
+        gravity: bool = True,
+        inertias: list[Inertia] | None = None,
+        v: list[Motion] | None = None,
+    ) -> cs.SX:
+        """tau (nv) = M qdd + C qd + g (RNEA); ``qdd=None`` means zero (then tau = h, or the
+        bias without gravity), ``inertias`` overrides the bodies' inertias (index 0 unused)."""
+        inertias = inertias if inertias is not None else self.inertia
+        g = np.asarray(self.robot.model.gravity.linear, dtype=float).reshape(3, 1)
+        a0 = (sx(-g), ZERO3) if gravity else (ZERO3, ZERO3)
+        v = v if v is not None else self.velocities(qd)
+        a = self.accelerations(v, qd, qdd, a0)
+        f: list[Force] = [(ZERO3, ZERO3)]
+        for i in range(1, self.n + 1):
+            Ii = inertias[i]
+            fi = Ii.times(a[i])
+            fi = _add(fi, motion_cross_force(v[i], Ii.times(v[i])))
+            f.append(fi)
+        tau = cs.SX.zeros(self.n, 1)
+        for i in range(self.n, 0, -1):
+            k = self._vidx(i)
+            tau[k] = _dot(self.S[i], f[i])
+            if qdd is not None and self.armature[k] != 0.0:
+                tau[k] += self.armature[k] * qdd[k]
+            p = self.parents[i]
+            if p > 0:
+                f[p] = _add(f[p], self.liMi[i].act_force(f[i]))
+        return tau
+
+    def crba(self) -> cs.SX:
+        """M (nv x nv), symmetric positive definite (CRBA; composite inertias in joint frames)."""
+        Ic = list(self.inertia)
+        M = cs.SX.zeros(self.n, self.n)
+        for i in range(self.n, 0, -1):
+            F = Ic[i].times(self.S[i])
+            ki = self._vidx(i)
+            M[ki, ki] = _dot(self.S[i], F) + self.armature[ki]
+            j = i
+            while self.parents[j] > 0:
+                F = self.liMi[j].act_force(F)
+                j = self.parents[j]
+                kj = self._vidx(j)
+                M[ki, kj] = _dot(self.S[j], F)
+                M[kj, ki] = M[ki, kj]
+            p = self.parents[i]
+            if p > 0:
+                Ic[p] = Ic[p] + Ic[i].transformed(self.liMi[i])
+        return M
+
+    def tangent_map(self) -> cs.SX:
+        """T(q) (nq x nv) with d/dt q = T qd: identity rows, (-sin, cos) for a continuous joint."""
+        T = cs.SX.zeros(self.robot.nq, self.n)
+        for joint in self.robot.joints:
+            if joint.kind == "continuous":
+                T[joint.idx_q, joint.idx_v] = -self.q[joint.idx_q + 1]
+                T[joint.idx_q + 1, joint.idx_v] = self.q[joint.idx_q]
+            else:
+                T[joint.idx_q, joint.idx_v] = 1
+        return T
+
+
+# --- derived quantities as casadi.Function -----------------------------------------------------
+
+
+def _symbols(robot: Robot, *names: str) -> list[cs.SX]:
+    sizes = {"q": robot.nq, "qd": robot.nv, "qdd": robot.nv}
+    return [cs.SX.sym(n, sizes[n]) for n in names]
+
+
+def _function(name: str, inputs: dict[str, cs.SX], outputs: dict[str, cs.SX]) -> cs.Function:
+    """A casadi.Function with dense outputs (fixed layouts for the typed C interface)."""
+    return cs.Function(
+        name,
+        list(inputs.values()),
+        [cs.densify(x) for x in outputs.values()],
+        list(inputs),
+        list(outputs),
+        {"cse": True},
+    )
+
+
+def dynamics_function(robot: Robot) -> cs.Function:
+    """dynamics(q[nq], qd[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv], Jdot_qd[6]).
+
+    M: joint-space inertia (CRBA); h = C(q, qd) qd + g(q) (pinocchio.nonLinearEffects);
+    g: gravity torque; oMf: homogeneous pose of the operational frame; J: frame Jacobian,
+    LOCAL_WORLD_ALIGNED, linear rows first; Jdot_qd = J' qd in the same frame.
+    """
+    q, qd = _symbols(robot, "q", "qd")
+    sym = SymbolicRobot(robot, q)
+    v = sym.velocities(qd)
+    outputs = {
+        "M": sym.crba(),
+        "h": sym.rnea(qd, None, gravity=True, v=v),
+        "g": sym.rnea(cs.SX.zeros(robot.nv), None, gravity=True),
+        "oMf": sym.frame_placement().homogeneous(),
+        "J": sym.frame_jacobian(),
+        "Jdot_qd": sym.frame_jdot_qd(qd, v=v),
+    }
+    return _function("dynamics", {"q": q, "qd": qd}, outputs)
+
+
+def inverse_dynamics_function(robot: Robot) -> cs.Function:
+    """inverse_dynamics(q[nq], qd[nv], qdd[nv]) -> tau[nv] = M qdd + h (RNEA, pinocchio.rnea)."""
+    q, qd, qdd = _symbols(robot, "q", "qd", "qdd")
+    tau = SymbolicRobot(robot, q).rnea(qd, qdd)
+    return _function("inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd}, {"tau": tau})
+
+
+def coriolis_matrix(sym: SymbolicRobot, qd: cs.SX, M: cs.SX | None = None) -> cs.SX:
+    """C(q, qd) (nv x nv) in the Christoffel form C_ij = sum_k Gamma_ijk qd_k,
+    Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2.
+
+    With K = d(M qd)/dq (qd held constant) this is C = (Mdot + K - K^T) / 2, hence
+    Mdot - 2C = K^T - K is skew-symmetric and C qd = h - g.
+    """
+    M = M if M is not None else sym.crba()
+    T = sym.tangent_map()
+    Mdot = cs.reshape(cs.jtimes(cs.vec(M), sym.q, cs.mtimes(T, qd)), M.shape)
+    K = cs.mtimes(cs.jacobian(cs.mtimes(M, qd), sym.q), T)
+    return (Mdot + K - K.T) / 2
+
+
+def coriolis_function(robot: Robot) -> cs.Function:
+    """coriolis(q[nq], qd[nv]) -> (C[nv x nv], Mdot[nv x nv]): Christoffel-form Coriolis matrix
+    and dM/dt along qd (Mdot = C + C^T)."""
+    q, qd = _symbols(robot, "q", "qd")
+    sym = SymbolicRobot(robot, q)
+    C = coriolis_matrix(sym, qd)
+    return _function("coriolis", {"q": q, "qd": qd}, {"C": C, "Mdot": C + C.T})
+
+
+def rpy_from_rotation(R: cs.SX) -> cs.SX:
+    """gamma = (roll, pitch, yaw) with R = Rz(yaw) Ry(pitch) Rx(roll) (pinocchio.rpy), pitch in
+    [-pi/2, pi/2]; singular (gimbal lock) at pitch = +-pi/2."""
+    roll = cs.atan2(R[2, 1], R[2, 2])
+    pitch = cs.atan2(-R[2, 0], cs.sqrt(R[2, 1] ** 2 + R[2, 2] ** 2))
+    yaw = cs.atan2(R[1, 0], R[0, 0])
+    return cs.vertcat(roll, pitch, yaw)
+
+
+def rpy_rate_matrix(gamma: cs.SX) -> cs.SX:
+    """E(gamma) (3x3) with w = E gamma_dot, w the angular velocity in world axes
+    (pinocchio.rpy.computeRpyJacobian(gamma, WORLD)); det E = cos(pitch)."""
+    cp, sp = cs.cos(gamma[1]), cs.sin(gamma[1])
+    cy, sy = cs.cos(gamma[2]), cs.sin(gamma[2])
+    return cs.vertcat(
+        cs.horzcat(cp * cy, -sy, 0),
+        cs.horzcat(cp * sy, cy, 0),
+        cs.horzcat(-sp, 0, 1),
+    )
+
+
+def rpy_rate_matrix_inverse(gamma: cs.SX) -> cs.SX:
+    """E(gamma)^-1 in closed form (divides by cos(pitch))."""
+    cp, sp = cs.cos(gamma[1]), cs.sin(gamma[1])
+    cy, sy = cs.cos(gamma[2]), cs.sin(gamma[2])
+    return cs.vertcat(
+        cs.horzcat(cy / cp, sy / cp, 0),
+        cs.horzcat(-sy, cy, 0),
+        cs.horzcat(cy * sp / cp, sy * sp / cp, 1),
+    )
+
+
+def euler_pose_function(robot: Robot) -> cs.Function:
+    """euler_pose(q[nq]) -> (X[6], P[6x6], J_A[6 x nv]).
+
+    X = [x; gamma]: frame origin in the world and roll-pitch-yaw angles (``rpy_from_rotation``);
+    P = blockdiag(1, E(gamma)) maps Xdot to the LOCAL_WORLD_ALIGNED twist, Y = P Xdot (papers 001,
+    003); J_A = P^-1 J the analytical Jacobian, Xdot = J_A qd. Singular at pitch = +-pi/2.
+    """
+    (q,) = _symbols(robot, "q")
+    sym = SymbolicRobot(robot, q)
+    oMf = sym.frame_placement()
+    gamma = rpy_from_rotation(oMf.R)
+    P = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix(gamma))
+    Pinv = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix_inverse(gamma))
+    J_A = cs.mtimes(Pinv, sym.frame_jacobian())
+    return _function("euler_pose", {"q": q}, {"X": cs.vertcat(oMf.p, gamma), "P": P, "J_A": J_A})
+
+
+def torque_regressor(sym: SymbolicRobot, qd: cs.SX, qdd: cs.SX) -> cs.SX:
+    """Y (nv x 10 n) with tau = Y pi + armature * qdd, pi the stacked dynamic parameters of the
+    bodies (pinocchio.Inertia.toDynamicParameters order).
+
+    RNEA is linear in the parameters, so Y is the exact Jacobian of RNEA with symbolic inertias.
+    """
+    pi = cs.SX.sym("pi", 10 * sym.n)
+    inertias = [sym.inertia[0]] + [
+        Inertia.from_dynamic_parameters(pi[10 * (i - 1) : 10 * i]) for i in range(1, sym.n + 1)
+    ]
+    tau = sym.rnea(qd, qdd, inertias=inertias)
+    arm = cs.mtimes(cs.diag(sx(sym.armature)), qdd)
+    return cs.jacobian(tau - arm, pi)
+
+
+def regressor_function(robot: Robot) -> cs.Function:
+    """regressor(q[nq], qd[nv], qdd[nv]) -> Y[nv x 10 nv]
+    (pinocchio.computeJointTorqueRegressor)."""
+    q, qd, qdd = _symbols(robot, "q", "qd", "qdd")
+    Y = torque_regressor(SymbolicRobot(robot, q), qd, qdd)
+    return _function("regressor", {"q": q, "qd": qd, "qdd": qdd}, {"Y": Y})
+
+
+DERIVATIONS = {
+    "dynamics": dynamics_function,
+    "inverse_dynamics": inverse_dynamics_function,
+    "coriolis": coriolis_function,
+    "euler_pose": euler_pose_function,
+    "regressor": regressor_function,
+}
+
+PORTS = {
+    "q": Port("rad|m", "q", "", "joint configuration, Pinocchio layout (nq; cos, sin per "
+              "continuous joint)"),
+    "qd": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
+    "qdd": Port("rad/s^2|m/s^2", "q̈", "", "joint acceleration (nv)"),
+    "tau": Port("N m|N", "τ", "τ = M q̈ + h", "joint torque/force (nv)"),
+    "M": Port("kg m^2|kg", "M(q)", "", "joint-space inertia matrix, symmetric positive definite"),
+    "h": Port("N m|N", "h(q, q̇)", "h = C q̇ + g", "nonlinear effects (Coriolis, centrifugal, "
+              "gravity), as pinocchio.nonLinearEffects"),
+    "g": Port("N m|N", "g(q)", "", "generalized gravity torque"),
+    "oMf": Port("m (translation), 1 (rotation)", "⁰M_f", "", "homogeneous pose of the "
+                "operational frame in the world, [[R, p], [0, 1]]"),
+    "J": Port("m/rad|1", "J(q)", "", "frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear "
+              "velocity of the frame origin, angular velocity (world axes)"),
+    "Jdot_qd": Port("m/s^2, rad/s^2", "J̇ q̇", "", "time variation of J times q̇: classical "
+                    "acceleration of the frame at q̈ = 0, LOCAL_WORLD_ALIGNED"),
+    "C": Port("N m s|N s", "C(q, q̇)", "Ṁ − 2C skew", "Coriolis matrix, Christoffel form"),
+    "Mdot": Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along q̇"),
+    "X": Port("m, rad", "X = [x; γ]", "001 Sec. 2", "frame position (world) and roll-pitch-yaw "
+              "angles γ, R = Rz(γ3) Ry(γ2) Rx(γ1)"),
+    "P": Port("1", "P", "Y = P Ẋ", "maps Ẋ to the frame twist [v; ω] (world axes)"),
+    "J_A": Port("m/rad|1", "J_A", "Ẋ = J_A q̇", "analytical Jacobian P⁻¹ J"),
+    "Y": Port("various", "Y(q, q̇, q̈)", "τ = Y π", "joint-torque regressor over the 10 "
+              "dynamic parameters per body (m, m c, I about the joint frame origin)"),
+}

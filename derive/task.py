@@ -1,0 +1,169 @@
+"""Task files (``tasks/<name>.toml``): which robot, which operational frame, what to generate.
+
+Schema (every key is checked; an unknown key is an error, so that a typo cannot pass silently)::
+
+    name = "panda"                     # C prefix of every symbol: [a-z][a-z0-9_]*
+    description = "..."                # optional, one line
+
+    [robot]
+    example_robot_data = "panda"       # an example-robot-data robot (name or path below robots/)
+    # urdf = "robots/arm.urdf"         # ... or a URDF, relative to the task file
+    frame = "panda_hand_tcp"           # operational frame
+    lock = ["panda_finger_joint1"]     # optional: joints removed from the model ...
+    lock_positions = { panda_finger_joint1 = [0.02] }   # ... at these positions (default neutral)
+
+    [codegen]
+    functions = ["dynamics"]           # names from hybridgen.derive.robot.DERIVATIONS
+
+Errors are ``TaskError`` with the file and the dotted field in the message.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .models import ModelError, Robot, build_robot, example_robot_urdf, load_urdf
+from .robot import DERIVATIONS
+
+
+class TaskError(ValueError):
+    """A task file that cannot be used; the message names the file and the field."""
+
+
+NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
+_TOP_KEYS = {"name", "description", "robot", "codegen"}
+_ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions"}
+_CODEGEN_KEYS = {"functions"}
+
+
+@dataclass(frozen=True)
+class Task:
+    """A validated task: ``name`` (C prefix), the ``robot``, the ``functions`` to generate,
+    ``source`` (how the robot was given, for the manifest) and ``digest`` (sha256 of the file)."""
+
+    name: str
+    description: str
+    file_name: str
+    robot: Robot
+    robot_source: str
+    functions: tuple[str, ...]
+    digest: str
+
+
+def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
+    for key in table:
+        if key not in allowed:
+            raise TaskError(f"{path}: unknown field '{where}{key}' (allowed: {sorted(allowed)})")
+
+
+def _get(table: dict[str, Any], key: str, kind: type, where: str, path: Path) -> Any:
+    value = table[key]
+    if not isinstance(value, kind):
+        raise TaskError(
+            f"{path}: field '{where}{key}' must be a {kind.__name__}, got {type(value).__name__}"
+        )
+    return value
+
+
+def check_name(name: str, what: str) -> str:
+    """A task name usable as a C identifier prefix."""
+    if not NAME_PATTERN.match(name):
+        raise TaskError(f"{what}: '{name}' is not a valid name (lower case letters, digits and "
+                        "underscores, starting with a letter)")
+    return name
+
+
+def check_functions(functions: list[str], what: str) -> tuple[str, ...]:
+    """Function names known to the derivations, without repeats."""
+    for fn in functions:
+        if fn not in DERIVATIONS:
+            raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
+    if len(set(functions)) != len(functions) or not functions:
+        raise TaskError(f"{what}: list each function once, at least one")
+    return tuple(functions)
+
+
+def load_task(path: str | Path) -> Task:
+    """Read and validate a task file; builds the robot model (Pinocchio) on the way."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        data = tomllib.loads(raw.decode())
+    except FileNotFoundError as exc:
+        raise TaskError(f"task file not found: {path}") from exc
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise TaskError(f"{path}: not valid TOML: {exc}") from exc
+    _check_keys(data, _TOP_KEYS, "", path)
+    for key in ("name", "robot"):
+        if key not in data:
+            raise TaskError(f"{path}: missing field '{key}'")
+    name = check_name(_get(data, "name", str, "", path), f"{path}: field 'name'")
+    description = _get(data, "description", str, "", path) if "description" in data else ""
+
+    robot_table = _get(data, "robot", dict, "", path)
+    _check_keys(robot_table, _ROBOT_KEYS, "robot.", path)
+    if "frame" not in robot_table:
+        raise TaskError(f"{path}: missing field 'robot.frame'")
+    frame = _get(robot_table, "frame", str, "robot.", path)
+    lock = _get(robot_table, "lock", list, "robot.", path) if "lock" in robot_table else []
+    lock_positions = (
+        _get(robot_table, "lock_positions", dict, "robot.", path)
+        if "lock_positions" in robot_table
+        else {}
+    )
+    has_erd, has_urdf = "example_robot_data" in robot_table, "urdf" in robot_table
+    if has_erd == has_urdf:
+        raise TaskError(f"{path}: give exactly one of 'robot.example_robot_data' and 'robot.urdf'")
+    try:
+        if has_erd:
+            erd = _get(robot_table, "example_robot_data", str, "robot.", path)
+            urdf_path = example_robot_urdf(erd)
+            source = f"example-robot-data:{erd}"
+        else:
+            rel = _get(robot_table, "urdf", str, "robot.", path)
+            urdf_path = path.parent / rel
+            source = f"urdf:{rel}"
+        robot = load_urdf(urdf_path, frame, lock, lock_positions)
+    except ModelError as exc:
+        raise TaskError(f"{path}: robot: {exc}") from exc
+
+    codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
+    _check_keys(codegen, _CODEGEN_KEYS, "codegen.", path)
+    functions = (
+        _get(codegen, "functions", list, "codegen.", path)
+        if "functions" in codegen
+        else ["dynamics"]
+    )
+    functions_checked = check_functions(functions, f"{path}: field 'codegen.functions'")
+    return Task(
+        name=name,
+        description=description,
+        file_name=path.name,
+        robot=robot,
+        robot_source=source,
+        functions=functions_checked,
+        digest=hashlib.sha256(raw).hexdigest(),
+    )
+
+
+def task_from_urdf(
+    urdf: str | Path, frame: str, name: str, lock: list[str], functions: list[str]
+) -> Task:
+    """The task equivalent of ``codegen --urdf PATH --frame FRAME --name NAME [--lock ...]``."""
+    check_name(name, "--name")
+    functions_checked = check_functions(functions, "--functions")
+    try:
+        robot = load_urdf(urdf, frame, lock)
+    except ModelError as exc:
+        raise TaskError(f"--urdf {urdf}: {exc}") from exc
+    spec = repr((Path(urdf).name, frame, name, sorted(lock), functions)).encode()
+    return Task(name, "", "", robot, f"urdf:{Path(urdf).name}", functions_checked,
+                hashlib.sha256(spec).hexdigest())
+
+
+__all__ = ["Task", "TaskError", "load_task", "task_from_urdf", "build_robot"]

@@ -1,0 +1,58 @@
+"""Compile a generated task folder into a shared library, cached by the sources' hash.
+
+The cache lives in ``$HYBRIDGEN_CACHE`` (default ``~/.cache/hybridgen``); each entry is named by
+the sha256 of the C source, the header, the compiler and the flags, so an edited or regenerated
+folder is rebuilt and an unchanged one is reused across processes. Builds are written to a
+temporary name and renamed into place, so concurrent builds never load a half-written library.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared")
+STRICT_FLAGS = ("-pedantic", "-Wall", "-Wextra", "-Werror")
+
+
+class BuildError(RuntimeError):
+    """The generated C did not compile; the message carries the compiler's output."""
+
+
+def compiler() -> str:
+    """The system C compiler: ``$CC``, else ``cc``, ``gcc`` or ``clang`` from PATH."""
+    for candidate in (os.environ.get("CC"), "cc", "gcc", "clang"):
+        if candidate and shutil.which(candidate):
+            return candidate
+    raise BuildError("no C compiler found (set CC, or install gcc)")
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("HYBRIDGEN_CACHE", Path.home() / ".cache" / "hybridgen"))
+
+
+def build(folder: str | Path, name: str, extra_flags: tuple[str, ...] = ()) -> Path:
+    """Shared library for ``folder/<name>.c`` (built if not cached); returns its path."""
+    folder = Path(folder)
+    source, header = folder / f"{name}.c", folder / f"{name}.h"
+    cc = compiler()
+    flags = CFLAGS + STRICT_FLAGS + tuple(extra_flags)
+    digest = hashlib.sha256()
+    for part in (source.read_bytes(), header.read_bytes(), cc.encode(), " ".join(flags).encode()):
+        digest.update(hashlib.sha256(part).digest())
+    target = cache_dir() / digest.hexdigest()[:32] / f"lib{name}.so"
+    if target.is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        tmp_lib = Path(tmp) / target.name
+        cmd = [cc, *flags, f"-I{folder}", str(source), "-o", str(tmp_lib), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise BuildError(f"compiling {source} failed:\n{' '.join(cmd)}\n{proc.stderr}")
+        os.replace(tmp_lib, target)
+    return target

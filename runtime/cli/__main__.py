@@ -1,0 +1,67 @@
+"""Command line: ``python -m hybridgen codegen ...``.
+
+    python -m hybridgen codegen TASK.toml [TASK.toml ...] [--out DIR]
+    python -m hybridgen codegen --urdf PATH --frame FRAME [--lock J1,J2] --name NAME [--out DIR]
+
+Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+def _codegen(args: argparse.Namespace) -> int:
+    from hybridgen.derive.codegen import generate
+    from hybridgen.derive.task import TaskError, load_task, task_from_urdf
+
+    try:
+        if args.urdf:
+            if args.tasks or not (args.frame and args.name):
+                raise TaskError("--urdf needs --frame and --name, and no task file")
+            lock = [j for j in (args.lock or "").split(",") if j]
+            tasks = [task_from_urdf(args.urdf, args.frame, args.name, lock,
+                                    args.functions.split(","))]
+        else:
+            if not args.tasks:
+                raise TaskError("give task files, or --urdf/--frame/--name")
+            tasks = [load_task(path) for path in args.tasks]
+    except TaskError as exc:
+        print(f"hybridgen codegen: error: {exc}", file=sys.stderr)
+        return 2
+    names = [t.name for t in tasks]
+    if len(set(names)) != len(names):
+        print(f"hybridgen codegen: error: two tasks share a name: {names}", file=sys.stderr)
+        return 2
+    for task in tasks:
+        start = time.perf_counter()
+        folder = generate(task, Path(args.out) / task.name)
+        print(f"{task.name}: {', '.join(task.functions)} -> {folder} "
+              f"({time.perf_counter() - start:.1f} s)")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    cg = sub.add_parser("codegen", help="generate C for task files or a URDF")
+    cg.add_argument("tasks", nargs="*", help="task files (tasks/*.toml)")
+    cg.add_argument("--out", default="generated", help="parent folder (default: generated)")
+    cg.add_argument("--urdf", help="URDF file (instead of task files)")
+    cg.add_argument("--frame", help="operational frame (with --urdf)")
+    cg.add_argument("--lock", help="comma-separated joints to lock at neutral (with --urdf)")
+    cg.add_argument("--name", help="task name, the C prefix (with --urdf)")
+    cg.add_argument("--functions", default="dynamics",
+                    help="comma-separated functions (with --urdf; default: dynamics)")
+    args = parser.parse_args(argv)
+    if args.command == "codegen":
+        return _codegen(args)
+    return 2  # pragma: no cover - argparse rejects unknown commands
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,213 @@
+"""Load a generated task folder and call its C functions from Python (ctypes).
+
+    mod = load("generated/panda")
+    out = mod["dynamics"](q=q, qd=qd)           # dict of numpy arrays, shaped as the manifest
+    outs = mod["dynamics"].batch(q=Q, qd=QD)    # K stacked inputs, the loop runs in C
+
+A call goes straight to the typed C entry point ``<task>_<fn>_eval`` (no CasADi evaluator in
+between): inputs are validated and copied into one preallocated buffer laid out as the C
+``_in`` struct, outputs are read from the ``_out`` buffer.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .build import build
+
+DOUBLE = np.dtype(np.float64)
+
+
+class InputError(ValueError):
+    """An input that does not match the manifest: the message names the input, the expected
+    shape and what arrived."""
+
+
+class StatusError(RuntimeError):
+    """A generated function returned a negative status."""
+
+    def __init__(self, message: str, status: int):
+        super().__init__(message)
+        self.status = status
+
+
+@dataclass(frozen=True)
+class PortLayout:
+    """Where one input or output lives in the flat in/out buffer."""
+
+    name: str
+    shape: tuple[int, ...]
+    offset: int
+    size: int
+
+    def to_flat(self, value: np.ndarray) -> np.ndarray:
+        """(…, *shape) -> (…, size), column-major within a sample."""
+        if len(self.shape) == 2:
+            value = np.swapaxes(value, -1, -2)
+        return value.reshape(value.shape[: value.ndim - len(self.shape)] + (self.size,))
+
+    def from_flat(self, flat: np.ndarray) -> np.ndarray:
+        """(…, size) -> (…, *shape), the inverse of ``to_flat``."""
+        lead = flat.shape[:-1]
+        if len(self.shape) == 2:
+            rows, cols = self.shape
+            return np.swapaxes(flat.reshape(lead + (cols, rows)), -1, -2)
+        return flat.reshape(lead + self.shape)
+
+
+def _layouts(entries: list[dict[str, object]]) -> list[PortLayout]:
+    layouts, offset = [], 0
+    for entry in entries:
+        shape = tuple(int(s) for s in entry["shape"])  # type: ignore[attr-defined]
+        size = int(np.prod(shape))
+        layouts.append(PortLayout(str(entry["name"]), shape, offset, size))
+        offset += size
+    return layouts
+
+
+def _ptr(array: np.ndarray) -> int:
+    return array.ctypes.data
+
+
+class GeneratedFunction:
+    """One generated function of a task (see the module docstring)."""
+
+    def __init__(self, lib: ctypes.CDLL, task: str, name: str, spec: Mapping[str, object],
+                 status_codes: Mapping[int, str]):
+        self.name = name
+        self.task = task
+        self.spec = spec
+        self.status_codes = status_codes
+        self.inputs = _layouts(spec["inputs"])  # type: ignore[arg-type]
+        self.outputs = _layouts(spec["outputs"])  # type: ignore[arg-type]
+        self._n_in = sum(p.size for p in self.inputs)
+        self._n_out = sum(p.size for p in self.outputs)
+        symbol = str(spec["c_function"])
+        self._eval = getattr(lib, symbol)
+        self._eval.argtypes = [ctypes.c_void_p] * 3
+        self._eval.restype = ctypes.c_int
+        self._batch = getattr(lib, symbol + "_batch")
+        self._batch.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 4
+        self._batch.restype = ctypes.c_int
+        sizeof = getattr(lib, str(spec["casadi_function"]) + "_sizeof")
+        sizeof.argtypes = [ctypes.c_int]
+        sizeof.restype = ctypes.c_size_t
+        if (sizeof(0), sizeof(1)) != (8 * self._n_in, 8 * self._n_out):
+            raise RuntimeError(f"{symbol}: struct sizes in the library do not match the manifest")
+        self._work = np.zeros((sizeof(2) + 7) // 8, dtype=DOUBLE)  # 8-byte aligned
+        self._in = np.zeros(self._n_in, dtype=DOUBLE)
+        self._out = np.zeros(self._n_out, dtype=DOUBLE)
+        self._args = (_ptr(self._in), _ptr(self._out), _ptr(self._work))
+
+    def __repr__(self) -> str:
+        ins = ", ".join(f"{p.name}{list(p.shape)}" for p in self.inputs)
+        outs = ", ".join(f"{p.name}{list(p.shape)}" for p in self.outputs)
+        return f"<{self.task}.{self.name}({ins}) -> ({outs})>"
+
+    def _check(self, given: Mapping[str, object], batch: bool) -> dict[str, np.ndarray]:
+        names = [p.name for p in self.inputs]
+        missing = [n for n in names if n not in given]
+        extra = [n for n in given if n not in names]
+        if missing or extra:
+            raise InputError(f"{self.task}.{self.name}: inputs are {names}; "
+                             f"missing {missing}, unexpected {extra}")
+        arrays: dict[str, np.ndarray] = {}
+        count = None
+        for port in self.inputs:
+            value = np.asarray(given[port.name])
+            expected = ("K",) + port.shape if batch else port.shape
+            if value.dtype.kind not in "fiu":
+                raise InputError(f"{self.task}.{self.name}: input '{port.name}' must hold real "
+                                 f"numbers of shape {expected}, got dtype {value.dtype}")
+            lead = value.shape[:1] if batch else ()
+            if value.shape != lead + port.shape or (batch and value.ndim == 0):
+                raise InputError(f"{self.task}.{self.name}: input '{port.name}' must have "
+                                 f"shape {expected}, got {value.shape}")
+            if batch:
+                if count is not None and value.shape[0] != count:
+                    raise InputError(f"{self.task}.{self.name}: input '{port.name}' has "
+                                     f"{value.shape[0]} rows, earlier inputs {count}")
+                count = value.shape[0]
+            value = value.astype(DOUBLE, copy=False)
+            finite = np.isfinite(value)
+            if not finite.all():
+                where = np.argwhere(~finite)[0].tolist()
+                raise InputError(f"{self.task}.{self.name}: input '{port.name}' is not finite "
+                                 f"at index {where}")
+            arrays[port.name] = value
+        return arrays
+
+    def _raise_status(self, status: int, where: str = "") -> None:
+        label = self.status_codes.get(status, "UNKNOWN")
+        raise StatusError(f"{self.task}.{self.name}{where}: status {status} ({label})", status)
+
+    def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
+        """Evaluate once; returns {output name: array shaped as in the manifest}."""
+        arrays = self._check(inputs, batch=False)
+        for port in self.inputs:
+            self._in[port.offset : port.offset + port.size] = port.to_flat(arrays[port.name])
+        status = self._eval(*self._args)
+        if status < 0:
+            self._raise_status(status)
+        return {p.name: p.from_flat(self._out[p.offset : p.offset + p.size].copy())
+                for p in self.outputs}
+
+    def batch(self, **inputs: object) -> dict[str, np.ndarray]:
+        """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape)."""
+        arrays = self._check(inputs, batch=True)
+        count = next(iter(arrays.values())).shape[0]
+        flat_in = np.empty((count, self._n_in), dtype=DOUBLE)
+        for port in self.inputs:
+            flat_in[:, port.offset : port.offset + port.size] = port.to_flat(arrays[port.name])
+        flat_out = np.empty((count, self._n_out), dtype=DOUBLE)
+        status = np.zeros(count, dtype=np.intc)
+        worst = self._batch(count, _ptr(flat_in), _ptr(flat_out), _ptr(self._work), _ptr(status))
+        if worst < 0:
+            k = int(np.flatnonzero(status < 0)[0])
+            self._raise_status(int(status[k]), f" (batch element {k})")
+        return {p.name: p.from_flat(flat_out[:, p.offset : p.offset + p.size])
+                for p in self.outputs}
+
+
+class GeneratedModule:
+    """A compiled task folder: ``module[name]`` is a ``GeneratedFunction``."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        manifest_path = self.folder / "manifest.json"
+        if not manifest_path.is_file():
+            raise FileNotFoundError(f"{manifest_path} not found: is {self.folder} a task folder "
+                                    "written by `make codegen`?")
+        self.manifest = json.loads(manifest_path.read_text())
+        self.name = str(self.manifest["task"]["name"])
+        self.library_path = build(self.folder, self.name)
+        self._lib = ctypes.CDLL(str(self.library_path))
+        codes = {int(k): str(v) for k, v in self.manifest["status_codes"].items()}
+        self.functions = {
+            fn: GeneratedFunction(self._lib, self.name, fn, spec, codes)
+            for fn, spec in self.manifest["functions"].items()
+        }
+
+    def __getitem__(self, name: str) -> GeneratedFunction:
+        try:
+            return self.functions[name]
+        except KeyError:
+            raise KeyError(f"task '{self.name}' has no function '{name}' "
+                           f"(it has: {', '.join(self.functions)})") from None
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.functions
+
+    def __repr__(self) -> str:
+        return f"<GeneratedModule {self.name}: {', '.join(self.functions)}>"
+
+
+def load(folder: str | Path) -> GeneratedModule:
+    """Compile (or take from the cache) and load a generated task folder."""
+    return GeneratedModule(folder)

@@ -1,0 +1,198 @@
+"""Independent references for the tests: Pinocchio numerics, robots built in code, random states.
+
+Nothing here uses hybridgen's derivations; it only builds ``Robot`` objects for them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from hybridgen.derive.models import Robot, build_robot, example_robot_urdf, load_urdf
+
+PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
+
+
+def rel_err(a: np.ndarray, b: np.ndarray) -> float:
+    """||a - b||_F / ||b||_F (Eigen's isApprox measure); the absolute error where b = 0."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    nb = float(np.linalg.norm(b))
+    diff = float(np.linalg.norm(a - b))
+    return diff / nb if nb > 0 else diff
+
+
+def cartesian3() -> Robot:
+    """3-DoF Cartesian (PPP) robot: prismatic x, y, z axes, a 1 kg end-effector block."""
+    model = pin.Model()
+    parent = 0
+    placement = pin.SE3.Identity()
+    for name, joint in (("x", pin.JointModelPX()), ("y", pin.JointModelPY()),
+                        ("z", pin.JointModelPZ())):
+        parent = model.addJoint(parent, joint, placement, f"joint_{name}")
+        inertia = pin.Inertia(2.0 - 0.5 * parent, np.array([0.01, -0.02, 0.03]),
+                              np.diag([0.02, 0.03, 0.04]))
+        model.appendBodyToJoint(parent, inertia, pin.SE3.Identity())
+        placement = pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1]))
+    model.addFrame(pin.Frame("tool", parent, 0, pin.SE3(np.eye(3), np.array([0, 0, 0.15])),
+                             pin.FrameType.OP_FRAME))
+    return build_robot(model, "tool", source_digest="cartesian3")
+
+
+SUPPORTED_JOINTS = (
+    lambda rng: pin.JointModelRX(),
+    lambda rng: pin.JointModelRY(),
+    lambda rng: pin.JointModelRZ(),
+    lambda rng: pin.JointModelPX(),
+    lambda rng: pin.JointModelPY(),
+    lambda rng: pin.JointModelPZ(),
+    lambda rng: pin.JointModelRUBX(),
+    lambda rng: pin.JointModelRUBY(),
+    lambda rng: pin.JointModelRUBZ(),
+    lambda rng: pin.JointModelRevoluteUnaligned(*_unit(rng)),
+    lambda rng: pin.JointModelPrismaticUnaligned(*_unit(rng)),
+)
+
+
+def _unit(rng: np.random.Generator) -> np.ndarray:
+    v = rng.standard_normal(3)
+    return v / np.linalg.norm(v)
+
+
+def random_tree(n: int, seed: int, armature: bool = True) -> Robot:
+    """A branched tree of ``n`` joints of every supported type, random placements and inertias,
+    random armature; operational frame "tool" on the last joint. Joints are numbered depth
+    first, as Pinocchio's algorithms require (its CRBA assumes contiguous subtrees)."""
+    rng = np.random.default_rng(seed)
+    pin.seed(seed)
+    model = pin.Model()
+    path = [0]  # root .. last added joint: attaching there keeps Pinocchio's depth-first order
+    for i in range(n):
+        parent = path[int(rng.integers(max(0, len(path) - 3), len(path)))]
+        path = path[: path.index(parent) + 1]
+        joint = SUPPORTED_JOINTS[i % len(SUPPORTED_JOINTS)](rng)
+        jid = model.addJoint(parent, joint, pin.SE3.Random(), f"j{i}")
+        model.appendBodyToJoint(jid, pin.Inertia.Random(), pin.SE3.Identity())
+        path.append(jid)
+    if armature:
+        model.armature = rng.uniform(0.0, 0.5, model.nv)
+    model.addFrame(pin.Frame("tool", model.njoints - 1, 0, pin.SE3.Random(),
+                             pin.FrameType.OP_FRAME))
+    return build_robot(model, "tool", source_digest=f"random_tree({n},{seed})")
+
+
+URDF_CHAIN = """<?xml version="1.0"?>
+<robot name="urdf_chain">
+  <link name="base"/>
+  <link name="l1"><inertial><origin xyz="0.1 0.02 -0.03" rpy="0.1 0.2 0.3"/><mass value="1.5"/>
+    <inertia ixx="0.02" ixy="0.001" ixz="-0.002" iyy="0.03" iyz="0.003" izz="0.04"/>
+    </inertial></link>
+  <link name="l2"><inertial><origin xyz="0.0 0.1 0.05"/><mass value="0.8"/>
+    <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.012" iyz="0" izz="0.009"/></inertial></link>
+  <link name="l2b"><inertial><origin xyz="0.05 0 0"/><mass value="0.3"/>
+    <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.002" iyz="0" izz="0.002"/></inertial></link>
+  <link name="l3"><inertial><origin xyz="0.02 -0.03 0.2" rpy="-0.4 0 0.7"/><mass value="0.6"/>
+    <inertia ixx="0.004" ixy="0.0002" ixz="0" iyy="0.005" iyz="0" izz="0.003"/></inertial></link>
+  <link name="tip"/>
+  <joint name="continuous_unaligned" type="continuous"><parent link="base"/><child link="l1"/>
+    <origin xyz="0 0 0.3" rpy="0.2 -0.1 0.4"/><axis xyz="0.6 0 0.8"/></joint>
+  <joint name="revolute_unaligned" type="revolute"><parent link="l1"/><child link="l2"/>
+    <origin xyz="0.3 0.1 0" rpy="0 0.5 0"/><axis xyz="0 0.8 -0.6"/>
+    <limit lower="-3" upper="3" effort="10" velocity="5"/></joint>
+  <joint name="fixed_offset" type="fixed"><parent link="l2"/><child link="l2b"/>
+    <origin xyz="0.1 0.2 0.3" rpy="0.3 0.2 0.1"/></joint>
+  <joint name="prismatic_unaligned" type="prismatic"><parent link="l2b"/><child link="l3"/>
+    <origin xyz="0 0 0.2" rpy="0.1 0 0"/><axis xyz="0.48 0.6 0.64"/>
+    <limit lower="-1" upper="1" effort="10" velocity="5"/></joint>
+  <joint name="tip_joint" type="fixed"><parent link="l3"/><child link="tip"/>
+    <origin xyz="0.05 0.0 0.25" rpy="0.0 1.2 0.0"/></joint>
+</robot>
+"""
+
+
+def urdf_chain() -> Robot:
+    """Unaligned continuous, revolute and prismatic joints with fixed joints between them."""
+    return build_robot(pin.buildModelFromXML(URDF_CHAIN), "tip", source_digest="urdf_chain")
+
+
+def example_robots() -> dict[str, Robot]:
+    """The robots every derived quantity is verified on."""
+    return {
+        "panda": load_urdf(example_robot_urdf("panda"), "panda_hand_tcp", PANDA_FINGERS),
+        "ur5": load_urdf(example_robot_urdf("ur5"), "tool0"),
+        "double_pendulum": load_urdf(example_robot_urdf("double_pendulum"), "link2"),
+        "double_pendulum_continuous": load_urdf(
+            example_robot_urdf("double_pendulum_continuous"), "link2"),
+        "finger_edu": load_urdf(example_robot_urdf("finger_edu"), "finger_tip_link"),
+        "cartesian3": cartesian3(),
+        "random_tree": random_tree(11, seed=7),
+        "urdf_chain": urdf_chain(),
+    }
+
+
+def random_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
+    """q in Pinocchio's layout: angles in [-pi, pi], prismatic in [-1, 1] m, (cos, sin)."""
+    q = np.zeros(robot.nq)
+    for joint in robot.joints:
+        if joint.kind == "prismatic":
+            q[joint.idx_q] = rng.uniform(-1.0, 1.0)
+        else:
+            angle = rng.uniform(-np.pi, np.pi)
+            if joint.kind == "continuous":
+                q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+            else:
+                q[joint.idx_q] = angle
+    return q
+
+
+def random_states(robot: Robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """n seeded random (q, qd, qdd), stacked along axis 0."""
+    rng = np.random.default_rng(seed)
+    Q = np.array([random_configuration(robot, rng) for _ in range(n)])
+    V = rng.standard_normal((n, robot.nv))
+    A = rng.standard_normal((n, robot.nv))
+    return Q, V, A
+
+
+def pinocchio_reference(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> dict:
+    """Every quantity of hybridgen.derive.robot, computed by Pinocchio."""
+    model = robot.model
+    data = model.createData()
+    fid = robot.frame_id
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    ref = {
+        "M": M,
+        "h": pin.nonLinearEffects(model, data, q, v),
+        "g": pin.computeGeneralizedGravity(model, data, q),
+        "tau": pin.rnea(model, data, q, v, a),
+        "Y": pin.computeJointTorqueRegressor(model, data, q, v, a),
+        "Cqd": pin.computeCoriolisMatrix(model, data, q, v) @ v,
+    }
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+    ref["oMf"] = data.oMf[fid].homogeneous
+    ref["J"] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    pin.computeJointJacobiansTimeVariation(model, data, q, v)
+    ref["Jdot_qd"] = pin.getFrameJacobianTimeVariation(model, data, fid,
+                                                       pin.LOCAL_WORLD_ALIGNED) @ v
+    rpy = pin.rpy.matrixToRpy(data.oMf[fid].rotation)
+    ref["X"] = np.concatenate([data.oMf[fid].translation, rpy])
+    ref["E"] = pin.rpy.computeRpyJacobian(rpy, pin.WORLD)
+    return ref
+
+
+def frame_jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
+    model = robot.model
+    data = model.createData()
+    return pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+
+
+def mass_matrix(robot: Robot, q: np.ndarray) -> np.ndarray:
+    model = robot.model
+    M = pin.crba(model, model.createData(), q)
+    return np.triu(M) + np.triu(M, 1).T
+
+
+def integrate(robot: Robot, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
+    """q (+) dv on the configuration manifold (continuous joints stay on the circle)."""
+    return pin.integrate(robot.model, q, dv)

@@ -1,0 +1,166 @@
+"""Generated C: strict compilation, exported symbols, determinism, manifest, golden folders."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.task import load_task
+from hybridgen.runtime.build import compiler
+
+ROOT = Path(__file__).resolve().parents[1]
+TASKS = sorted((ROOT / "tasks").glob("*.toml"))
+STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2"]
+FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "abort",
+             "exit"}
+
+
+def codegen_cli(*args: str, hashseed: str = "0") -> subprocess.CompletedProcess[str]:
+    env = dict(os.environ, PYTHONHASHSEED=hashseed)
+    return subprocess.run([sys.executable, "-m", "hybridgen", "codegen", *args], cwd=ROOT,
+                          env=env, capture_output=True, text=True, check=False)
+
+
+@pytest.fixture(scope="module")
+def regenerated(tmp_path_factory):
+    """Every task regenerated twice, under two PYTHONHASHSEEDs."""
+    out = {}
+    for seed in ("0", "4242"):
+        folder = tmp_path_factory.mktemp(f"gen{seed}")
+        proc = codegen_cli(*map(str, TASKS), "--out", str(folder), hashseed=seed)
+        assert proc.returncode == 0, proc.stderr
+        out[seed] = folder
+    return out
+
+
+def folder_files(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_generated_folder_is_what_make_codegen_writes(regenerated):
+    committed = folder_files(ROOT / "generated")
+    fresh = folder_files(regenerated["0"])
+    stale = sorted(set(committed) ^ set(fresh))
+    changed = sorted(k for k in set(committed) & set(fresh) if committed[k] != fresh[k])
+    assert not stale and not changed, (
+        f"generated/ is out of date (files added/removed: {stale}, changed: {changed}): "
+        "run make codegen")
+
+
+def test_codegen_is_byte_identical_under_another_hash_seed(regenerated):
+    assert folder_files(regenerated["0"]) == folder_files(regenerated["4242"])
+
+
+def test_every_task_has_a_generated_folder():
+    names = {load_task(t).name for t in TASKS}
+    assert names == {p.name for p in (ROOT / "generated").iterdir() if p.is_dir()}
+
+
+@pytest.mark.parametrize("task", TASKS, ids=lambda p: p.stem)
+def test_strict_compile_and_symbols(task, tmp_path):
+    name = load_task(task).name
+    folder = ROOT / "generated" / name
+    obj = tmp_path / f"{name}.o"
+    proc = subprocess.run([compiler(), *STRICT, "-c", str(folder / f"{name}.c"), "-o", str(obj)],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == "", proc.stderr
+    nm = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout
+    defined, undefined = [], []
+    for line in nm.splitlines():
+        parts = line.split()
+        if len(parts) == 2 and parts[0] == "U":
+            undefined.append(parts[1])
+        elif len(parts) == 3 and parts[1].isupper():
+            defined.append(parts[2])
+    assert defined, "no exported symbol"
+    leaking = [s for s in defined if not s.startswith(f"{name}_")]
+    assert not leaking, f"symbols without the task prefix: {leaking}"
+    assert not FORBIDDEN & set(undefined), f"references {FORBIDDEN & set(undefined)}"
+    libm = {"sin", "cos", "sincos", "sqrt", "atan2", "tan", "asin", "acos", "atan", "exp",
+            "log", "pow", "fabs", "fmin", "fmax", "floor", "ceil", "fmod", "tanh", "sinh",
+            "cosh", "log1p", "expm1", "erf", "copysign"}
+    assert set(undefined) <= libm, f"references outside libm: {set(undefined) - libm}"
+
+
+@pytest.mark.parametrize("task", TASKS, ids=lambda p: p.stem)
+def test_generated_source_has_no_dynamic_memory_stdio_or_vla(task):
+    name = load_task(task).name
+    text = (ROOT / "generated" / name / f"{name}.c").read_text()
+    for word in ("malloc", "free(", "printf", "<stdio.h>", "<stdlib.h>", "alloca"):
+        assert word not in text
+    assert "Do not edit" in text.split("\n", 5)[0] + text.split("\n", 5)[2]
+
+
+def test_cpp_compiler_accepts_the_header(tmp_path):
+    """The header works from C++ (extern "C"), e.g. in a ros2_control plugin."""
+    cxx = shutil.which("c++") or shutil.which("g++")
+    if cxx is None:
+        pytest.skip("no C++ compiler")
+    src = tmp_path / "use.cpp"
+    src.write_text('#include "panda.h"\nint main() { panda_dynamics_workspace w; '
+                   "return (int)sizeof(w) > 0 ? 0 : 1; }\n")
+    proc = subprocess.run([cxx, "-std=c++17", "-Wall", "-Werror", f"-I{ROOT/'generated/panda'}",
+                           "-c", str(src), "-o", str(tmp_path / "use.o")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+
+
+def test_manifest_documents_every_port():
+    manifest = json.loads((ROOT / "generated/panda/manifest.json").read_text())
+    assert manifest["robot"]["nq"] == manifest["robot"]["nv"] == 7
+    assert set(manifest["tools"]) == {"hybridgen", "casadi", "sympy", "pin",
+                                      "example-robot-data"}
+    assert manifest["tools"]["casadi"] == "3.8.2" and manifest["tools"]["pin"] == "4.1.0"
+    assert len(manifest["robot"]["model_sha256"]) == 64
+    assert len(manifest["task"]["sha256"]) == 64
+    dyn = manifest["functions"]["dynamics"]
+    shapes = {p["name"]: p["shape"] for p in dyn["outputs"]}
+    assert shapes == {"M": [7, 7], "h": [7], "g": [7], "oMf": [4, 4], "J": [6, 7],
+                      "Jdot_qd": [6]}
+    assert dyn["sx_operations"] > 0
+    for fn in manifest["functions"].values():
+        for port in fn["inputs"] + fn["outputs"]:
+            assert port["storage"] == "column-major"
+            assert port["unit"] and port["symbol"] and port["description"]
+
+
+def test_codegen_from_urdf_without_task_file(tmp_path):
+    from hybridgen.derive.models import example_robot_urdf
+
+    proc = codegen_cli("--urdf", str(example_robot_urdf("ur5")), "--frame", "tool0", "--name",
+                       "arm", "--out", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    manifest = json.loads((tmp_path / "arm" / "manifest.json").read_text())
+    assert list(manifest["functions"]) == ["dynamics"]
+    # Same robot and function as the ur5 task: the same algorithm under another prefix.
+    text = (tmp_path / "arm" / "arm.c").read_text()
+    assert "arm_dynamics_eval" in text and "ur5_dynamics" not in text
+    ur5 = json.loads((ROOT / "generated/ur5/manifest.json").read_text())
+    assert (manifest["functions"]["dynamics"]["sx_operations"]
+            == ur5["functions"]["dynamics"]["sx_operations"])
+
+
+def test_codegen_cli_reports_bad_input(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n[robot]\nexample_robot_data = "ur5"\nframe = "nope"\n')
+    proc = codegen_cli(str(bad), "--out", str(tmp_path))
+    assert proc.returncode == 2
+    assert "no frame named 'nope'" in proc.stderr
+    proc = codegen_cli("--urdf", "missing.urdf", "--frame", "f", "--name", "x")
+    assert proc.returncode == 2 and "URDF file not found" in proc.stderr
+
+
+def test_generate_is_deterministic_in_process(tmp_path):
+    task = load_task(ROOT / "tasks/double_pendulum.toml")
+    a = folder_files(generate(task, tmp_path / "a"))
+    b = folder_files(generate(task, tmp_path / "b"))
+    assert a == b

@@ -1,0 +1,169 @@
+"""hybridgen.runtime: compiled C vs CasADi's evaluator vs Pinocchio; batches; input errors."""
+
+from __future__ import annotations
+
+import ctypes
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import record_error
+from reference import pinocchio_reference, random_states, rel_err
+
+from hybridgen.derive import robot as R
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import InputError, StatusError, load
+
+ROOT = Path(__file__).resolve().parents[1]
+TASKS = ["panda", "ur5", "double_pendulum"]
+N_STATES = 500
+
+
+@pytest.fixture(scope="module")
+def modules():
+    return {name: load(ROOT / "generated" / name) for name in TASKS}
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
+    robot = tasks[name].robot
+    Q, V, A = random_states(robot, N_STATES, seed=11)
+    for fn_name in tasks[name].functions:
+        fn = R.DERIVATIONS[fn_name](robot)
+        c_fn = modules[name][fn_name]
+        args = {"q": Q, "qd": V, "qdd": A}
+        inputs = {p: args[p] for p in fn.name_in()}
+        batch = c_fn.batch(**inputs)
+        worst_casadi = 0.0
+        for k in range(0, N_STATES, 5):
+            ref = fn.call({p: v[k] for p, v in inputs.items()})
+            single = c_fn(**{p: v[k] for p, v in inputs.items()})
+            for out in fn.name_out():
+                ours = np.asarray(ref[out]).reshape(single[out].shape, order="F")
+                worst_casadi = max(worst_casadi, rel_err(single[out], ours))
+                assert np.array_equal(single[out], batch[out][k])
+        record_error(name, f"C vs CasADi: {fn_name}", worst_casadi, N_STATES // 5)
+        assert worst_casadi <= 1e-13
+    worst = {}
+    for k in range(N_STATES):
+        out = modules[name]["dynamics"](q=Q[k], qd=V[k])
+        ref = pinocchio_reference(robot, Q[k], V[k], A[k])
+        for key in out:
+            worst[key] = max(worst.get(key, 0.0), rel_err(out[key], ref[key]))
+    for key, err in worst.items():
+        record_error(name, f"C vs Pinocchio: {key}", err, N_STATES)
+        assert err <= 1e-10, key
+
+
+def test_output_shapes_follow_the_manifest(modules):
+    out = modules["panda"]["dynamics"](q=np.zeros(7), qd=np.zeros(7))
+    assert {k: v.shape for k, v in out.items()} == {
+        "M": (7, 7), "h": (7,), "g": (7,), "oMf": (4, 4), "J": (6, 7), "Jdot_qd": (6,)}
+    batch = modules["panda"]["dynamics"].batch(q=np.zeros((3, 7)), qd=np.zeros((3, 7)))
+    assert batch["J"].shape == (3, 6, 7) and batch["h"].shape == (3, 7)
+
+
+def test_outputs_are_copies(modules):
+    fn = modules["ur5"]["dynamics"]
+    first = fn(q=np.zeros(6), qd=np.zeros(6))["M"]
+    kept = first.copy()
+    fn(q=np.ones(6), qd=np.ones(6))
+    assert np.array_equal(first, kept)
+
+
+@pytest.mark.parametrize(
+    ("inputs", "message"),
+    [
+        ({"q": np.zeros(6), "qd": np.zeros(7)}, "input 'q' must have shape (7,), got (6,)"),
+        ({"q": np.zeros((7, 1)), "qd": np.zeros(7)}, "got (7, 1)"),
+        ({"q": np.zeros(7)}, "missing ['qd']"),
+        ({"q": np.zeros(7), "qd": np.zeros(7), "qdd": np.zeros(7)}, "unexpected ['qdd']"),
+        ({"q": np.zeros(7, dtype=complex), "qd": np.zeros(7)}, "got dtype complex128"),
+        ({"q": ["a"] * 7, "qd": np.zeros(7)}, "must hold real numbers"),
+        ({"q": np.zeros(7), "qd": np.r_[np.zeros(6), np.inf]}, "'qd' is not finite at index [6]"),
+    ],
+)
+def test_bad_inputs_raise_naming_the_input(modules, inputs, message):
+    with pytest.raises(InputError) as err:
+        modules["panda"]["dynamics"](**inputs)
+    assert message in str(err.value)
+
+
+def test_batch_errors(modules):
+    fn = modules["panda"]["dynamics"]
+    with pytest.raises(InputError, match="'qd' has 4 rows, earlier inputs 3"):
+        fn.batch(q=np.zeros((3, 7)), qd=np.zeros((4, 7)))
+    with pytest.raises(InputError, match=r"shape \('K', 7\)"):
+        fn.batch(q=np.zeros(7), qd=np.zeros(7))
+    Q = np.zeros((5, 7))
+    Q[3, 2] = np.nan
+    with pytest.raises(InputError, match=r"'q' is not finite at index \[3, 2\]"):
+        fn.batch(q=Q, qd=np.zeros((5, 7)))
+
+
+def _raw_call(module, fn_name, values: np.ndarray):
+    """Call the typed C entry point directly, bypassing the Python checks."""
+    fn = module[fn_name]
+    lib = ctypes.CDLL(str(module.library_path))
+    c_eval = getattr(lib, f"{module.name}_{fn_name}_eval")
+    c_eval.argtypes = [ctypes.c_void_p] * 3
+    out = np.full(sum(p.size for p in fn.outputs), 7.0)
+    work = np.zeros(4096)
+    status = c_eval(values.ctypes.data, out.ctypes.data, work.ctypes.data)
+    return status, out
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_c_refuses_nonfinite_input_with_zero_outputs(modules, bad):
+    values = np.zeros(14)
+    values[9] = bad
+    status, out = _raw_call(modules["panda"], "dynamics", values)
+    assert status == -2
+    assert np.all(out == 0.0)
+
+
+def test_c_reports_nonfinite_output(modules):
+    """A finite input whose result overflows (qd^2 terms at qd = 1e200) gives NONFINITE_OUTPUT
+    and zero outputs in C, and a StatusError naming the status in Python."""
+    values = np.concatenate([np.zeros(7), np.full(7, 1e200), np.zeros(7)])
+    status, out = _raw_call(modules["panda"], "inverse_dynamics", values)
+    assert status == -3
+    assert np.all(out == 0.0)
+    with pytest.raises(StatusError) as err:
+        modules["panda"]["inverse_dynamics"](q=np.zeros(7), qd=np.full(7, 1e200), qdd=np.zeros(7))
+    assert "status -3 (NONFINITE_OUTPUT)" in str(err.value) and err.value.status == -3
+    with pytest.raises(StatusError, match=r"batch element 1\): status -3"):
+        modules["panda"]["inverse_dynamics"].batch(
+            q=np.zeros((2, 7)), qd=np.array([np.zeros(7), np.full(7, 1e200)]),
+            qdd=np.zeros((2, 7)))
+
+
+def test_null_pointers_are_refused(modules):
+    lib = ctypes.CDLL(str(modules["ur5"].library_path))
+    c_eval = lib.ur5_dynamics_eval
+    c_eval.argtypes = [ctypes.c_void_p] * 3
+    out = np.full(6 * 6 + 6 + 6 + 16 + 36 + 6, 3.0)
+    assert c_eval(None, out.ctypes.data, None) == -1
+    assert np.all(out == 0.0)
+    assert c_eval(None, None, None) == -1
+
+
+def test_library_is_cached_by_source_hash(modules, tmp_path, monkeypatch):
+    monkeypatch.setenv("HYBRIDGEN_CACHE", str(tmp_path / "cache"))
+    first = load(ROOT / "generated/double_pendulum").library_path
+    second = load(ROOT / "generated/double_pendulum").library_path
+    assert first == second and first.is_file()
+    assert len(list((tmp_path / "cache").iterdir())) == 1
+
+
+def test_unknown_function_and_folder():
+    with pytest.raises(FileNotFoundError, match="make codegen"):
+        load(ROOT / "tasks")
+    module = load(ROOT / "generated/double_pendulum")
+    with pytest.raises(KeyError, match="has no function 'euler_pose'"):
+        module["euler_pose"]

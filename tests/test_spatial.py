@@ -1,0 +1,75 @@
+"""hybridgen.derive.spatial against pinocchio.SE3 / Motion / Force / Inertia on random values."""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.derive import spatial as S
+
+
+def num(x) -> np.ndarray:
+    return np.asarray(cs.evalf(x), dtype=float).squeeze()
+
+
+def motion(m: pin.Motion) -> S.Motion:
+    return S.sx(m.linear.reshape(3, 1)), S.sx(m.angular.reshape(3, 1))
+
+
+def vec6(pair) -> np.ndarray:
+    return np.concatenate([num(pair[0]), num(pair[1])])
+
+
+@pytest.fixture(params=range(20))
+def sample(request):
+    pin.seed(request.param)
+    return pin.SE3.Random(), pin.Motion.Random(), pin.Motion.Random(), pin.Force.Random(), \
+        pin.Inertia.Random()
+
+
+def test_placement_maps_motions_and_forces(sample):
+    M, m, _, f, _ = sample
+    X = S.Placement.from_se3(M)
+    fs = S.sx(f.linear.reshape(3, 1)), S.sx(f.angular.reshape(3, 1))
+    assert np.allclose(vec6(X.act_motion(motion(m))), M.act(m).vector)
+    assert np.allclose(vec6(X.inv_act_motion(motion(m))), M.actInv(m).vector)
+    assert np.allclose(vec6(X.act_force(fs)), M.act(f).vector)
+    assert np.allclose(vec6(X.inv_act_force(fs)), M.actInv(f).vector)
+    assert np.allclose(num(X.homogeneous()), M.homogeneous)
+    Y = S.Placement.from_se3(M.inverse())
+    composed = X * Y
+    assert np.allclose(num(composed.R), np.eye(3)) and np.allclose(num(composed.p), 0)
+
+
+def test_cross_products(sample):
+    _, a, b, f, _ = sample
+    fs = S.sx(f.linear.reshape(3, 1)), S.sx(f.angular.reshape(3, 1))
+    assert np.allclose(vec6(S.motion_cross_motion(motion(a), motion(b))), a.cross(b).vector)
+    assert np.allclose(vec6(S.motion_cross_force(motion(a), fs)), a.cross(f).vector)
+
+
+def test_inertia_times_motion_and_transform(sample):
+    M, m, _, _, inertia = sample
+    I = S.Inertia.from_pinocchio(inertia)
+    assert np.allclose(vec6(I.times(motion(m))), (inertia * m).vector)
+    moved = I.transformed(S.Placement.from_se3(M))
+    assert np.allclose(vec6(moved.times(motion(m))), (M.act(inertia) * m).vector)
+    pi = S.sx(inertia.toDynamicParameters().reshape(10, 1))
+    J = S.Inertia.from_dynamic_parameters(pi)
+    assert np.allclose(vec6(J.times(motion(m))), (inertia * m).vector)
+
+
+@pytest.mark.parametrize("axis", [(1, 0, 0), (0, -1, 0), (0, 0, 1), (0.6, 0, 0.8)])
+def test_rotation_about_axis(axis):
+    angle = 0.83
+    R = num(S.rotation_about_axis(np.array(axis, float), cs.cos(angle), cs.sin(angle)))
+    assert np.allclose(R, pin.AngleAxis(angle, np.array(axis, float)).matrix())
+
+
+def test_skew_and_cross():
+    a, b = np.array([1.0, -2.0, 0.5]), np.array([0.3, 0.1, -4.0])
+    assert np.allclose(num(S.skew(S.sx(a.reshape(3, 1)))) @ b, np.cross(a, b))
+    assert np.allclose(num(S.cross(S.sx(a.reshape(3, 1)), S.sx(b.reshape(3, 1)))),
+                       np.cross(a, b))
