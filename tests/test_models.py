@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from reference import PANDA_FINGERS, URDF_CHAIN
 
 from hybridgen.derive.models import ModelError, build_robot, example_robot_urdf, load_urdf
+
+from reference import PANDA_FINGERS, URDF_CHAIN
 
 
 def test_panda_with_fingers_locked():

@@ -7,12 +7,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import record_error
-from reference import pinocchio_reference, random_states, rel_err
 
 from hybridgen.derive import robot as R
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
+
+from conftest import record_error
+from reference import pinocchio_reference, random_states, rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ["panda", "ur5", "double_pendulum"]

@@ -4,6 +4,10 @@
     python -m hybridgen codegen --urdf PATH --frame FRAME [--lock J1,J2] --name NAME [--out DIR]
 
 Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``).
+
+    python -m hybridgen demo [--out DIR]
+
+runs the closed-loop demonstrations (``hybridgen.runtime.demos``) and saves their plots in DIR.
 """
 
 from __future__ import annotations
@@ -12,6 +16,8 @@ import argparse
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 
 def _codegen(args: argparse.Namespace) -> int:
@@ -44,6 +50,28 @@ def _codegen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _demo(args: argparse.Namespace) -> int:
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.demos import computed_torque, plot_tracking
+    from hybridgen.runtime.simulate import PinocchioPlant
+
+    root = Path(args.root)
+    for name in ("panda", "ur5"):
+        task = load_task(root / "tasks" / f"{name}.toml")
+        demo = computed_torque(load(root / "generated" / name), PinocchioPlant(task.robot.model))
+        path = plot_tracking(demo, Path(args.out) / f"{name}_computed_torque.png",
+                             f"{name}: computed-torque tracking with generated inverse_dynamics")
+        t = demo.result.t
+        ratio = np.abs(demo.error).max(axis=1) / np.abs(demo.error[0]).max()
+        checkpoints = ", ".join(
+            f"t={t[k]:.1f}s |e|/|e0|={ratio[k]:.2e} (predicted {demo.predicted[k]:.2e})"
+            for k in (len(t) // 3, 2 * len(t) // 3)
+        )
+        print(f"{name}: {checkpoints} -> {path}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -57,9 +85,14 @@ def main(argv: list[str] | None = None) -> int:
     cg.add_argument("--name", help="task name, the C prefix (with --urdf)")
     cg.add_argument("--functions", default="dynamics",
                     help="comma-separated functions (with --urdf; default: dynamics)")
+    demo = sub.add_parser("demo", help="closed-loop simulations of generated code, with plots")
+    demo.add_argument("--out", default="demo", help="folder for the plots (default: demo)")
+    demo.add_argument("--root", default=".", help="repository root (tasks/, generated/)")
     args = parser.parse_args(argv)
     if args.command == "codegen":
         return _codegen(args)
+    if args.command == "demo":
+        return _demo(args)
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

@@ -1,0 +1,81 @@
+"""Closed-loop simulation: a generated controller against a plant built from Pinocchio numerics.
+
+The plant never uses the derived model: its accelerations come from Pinocchio's ABA
+(``pinocchio.aba``), integrated with classical Runge-Kutta 4 on the configuration manifold
+(``pinocchio.integrate``, so continuous joints stay on the circle). The controller is called
+once per sample (zero-order hold of the torque over ``dt``), as on a real robot.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass
+class PinocchioPlant:
+    """Fixed-base rigid-body plant: qdd = ABA(q, qd, tau) (joint torques tau, nv)."""
+
+    model: pin.Model
+    data: pin.Data = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.data = self.model.createData()
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        return np.asarray(pin.aba(self.model, self.data, q, v, tau))
+
+    def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray,
+             dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """One RK4 step of length dt with constant tau; returns (q, v) at t + dt."""
+        def integrate(dv: np.ndarray) -> np.ndarray:
+            return np.asarray(pin.integrate(self.model, q, dv))
+
+        a1 = self.acceleration(q, v, tau)
+        v2 = v + 0.5 * dt * a1
+        a2 = self.acceleration(integrate(0.5 * dt * v), v2, tau)
+        v3 = v + 0.5 * dt * a2
+        a3 = self.acceleration(integrate(0.5 * dt * v2), v3, tau)
+        v4 = v + dt * a3
+        a4 = self.acceleration(integrate(dt * v3), v4, tau)
+        q_next = integrate(dt / 6.0 * (v + 2 * v2 + 2 * v3 + v4))
+        v_next = v + dt / 6.0 * (a1 + 2 * a2 + 2 * a3 + a4)
+        return q_next, v_next
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """Samples k = 0..N: time t[k], state q[k], qd[k], and the torque tau[k] applied on
+    [t[k], t[k+1]) (the last row repeats the last torque)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+
+
+def simulate(plant: PinocchioPlant, controller: Controller, q0: np.ndarray, qd0: np.ndarray,
+             dt: float, duration: float) -> SimulationResult:
+    """Run ``controller(t, q, qd) -> tau`` against ``plant`` at sample time ``dt``."""
+    if dt <= 0 or duration <= 0:
+        raise ValueError(f"dt and duration must be positive, got dt={dt}, duration={duration}")
+    steps = int(round(duration / dt))
+    t = np.arange(steps + 1) * dt
+    Q = np.zeros((steps + 1, plant.model.nq))
+    V = np.zeros((steps + 1, plant.model.nv))
+    T = np.zeros((steps + 1, plant.model.nv))
+    q, v = np.asarray(q0, dtype=float), np.asarray(qd0, dtype=float)
+    for k in range(steps + 1):
+        Q[k], V[k] = q, v
+        tau = np.asarray(controller(float(t[k]), q, v), dtype=float)
+        if tau.shape != (plant.model.nv,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"controller returned an invalid torque at t = {t[k]:.4f}: {tau}")
+        T[k] = tau
+        if k < steps:
+            q, v = plant.step(q, v, tau, dt)
+    return SimulationResult(t, Q, V, T)
