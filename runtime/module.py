@@ -104,13 +104,42 @@ class GeneratedFunction:
         self._in = np.zeros(self._n_in, dtype=DOUBLE)
         self._out = np.zeros(self._n_out, dtype=DOUBLE)
         self._args = (_ptr(self._in), _ptr(self._out), _ptr(self._work))
+        # Views into the input struct, column-major for matrices (fast path of __call__).
+        self._input_names = {p.name for p in self.inputs}
+        self._in_views = [(p, self._in[p.offset : p.offset + p.size].reshape(p.shape, order="F"))
+                          for p in self.inputs]
+        self._out_slices = [(p.name, p.offset, p.offset + p.size, p.shape) for p in self.outputs]
+        codes = {label: code for code, label in status_codes.items()}
+        self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
 
     def __repr__(self) -> str:
         ins = ", ".join(f"{p.name}{list(p.shape)}" for p in self.inputs)
         outs = ", ".join(f"{p.name}{list(p.shape)}" for p in self.outputs)
         return f"<{self.task}.{self.name}({ins}) -> ({outs})>"
 
+    def _coerce(self, port: PortLayout, value: object, batch: bool,
+                count: int | None = None) -> np.ndarray:
+        """``value`` as a float64 array of the port's shape (with a leading K if ``batch``), or
+        an InputError naming the port, the expected shape and what arrived."""
+        where = f"{self.task}.{self.name}: input '{port.name}'"
+        array = np.asarray(value)
+        expected = ("K",) + port.shape if batch else port.shape
+        if array.dtype.kind not in "fiu":
+            raise InputError(f"{where} must hold real numbers of shape {expected}, "
+                             f"got dtype {array.dtype}")
+        lead = array.shape[:1] if batch else ()
+        if array.shape != lead + port.shape or (batch and array.ndim == 0):
+            raise InputError(f"{where} must have shape {expected}, got {array.shape}")
+        if batch and count is not None and array.shape[0] != count:
+            raise InputError(f"{where} has {array.shape[0]} rows, earlier inputs {count}")
+        array = array.astype(DOUBLE, copy=False)
+        finite = np.isfinite(array)
+        if not finite.all():
+            raise InputError(f"{where} is not finite at index {np.argwhere(~finite)[0].tolist()}")
+        return array
+
     def _check(self, given: Mapping[str, object], batch: bool) -> dict[str, np.ndarray]:
+        """Every input validated (``_coerce``); missing or unexpected names are an error."""
         names = [p.name for p in self.inputs]
         missing = [n for n in names if n not in given]
         extra = [n for n in given if n not in names]
@@ -120,27 +149,8 @@ class GeneratedFunction:
         arrays: dict[str, np.ndarray] = {}
         count = None
         for port in self.inputs:
-            value = np.asarray(given[port.name])
-            expected = ("K",) + port.shape if batch else port.shape
-            if value.dtype.kind not in "fiu":
-                raise InputError(f"{self.task}.{self.name}: input '{port.name}' must hold real "
-                                 f"numbers of shape {expected}, got dtype {value.dtype}")
-            lead = value.shape[:1] if batch else ()
-            if value.shape != lead + port.shape or (batch and value.ndim == 0):
-                raise InputError(f"{self.task}.{self.name}: input '{port.name}' must have "
-                                 f"shape {expected}, got {value.shape}")
-            if batch:
-                if count is not None and value.shape[0] != count:
-                    raise InputError(f"{self.task}.{self.name}: input '{port.name}' has "
-                                     f"{value.shape[0]} rows, earlier inputs {count}")
-                count = value.shape[0]
-            value = value.astype(DOUBLE, copy=False)
-            finite = np.isfinite(value)
-            if not finite.all():
-                where = np.argwhere(~finite)[0].tolist()
-                raise InputError(f"{self.task}.{self.name}: input '{port.name}' is not finite "
-                                 f"at index {where}")
-            arrays[port.name] = value
+            arrays[port.name] = self._coerce(port, given[port.name], batch, count)
+            count = arrays[port.name].shape[0] if batch else None
         return arrays
 
     def _raise_status(self, status: int, where: str = "") -> None:
@@ -148,15 +158,28 @@ class GeneratedFunction:
         raise StatusError(f"{self.task}.{self.name}{where}: status {status} ({label})", status)
 
     def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
-        """Evaluate once; returns {output name: array shaped as in the manifest}."""
-        arrays = self._check(inputs, batch=False)
-        for port in self.inputs:
-            self._in[port.offset : port.offset + port.size] = port.to_flat(arrays[port.name])
+        """Evaluate once; returns {output name: array shaped as in the manifest}.
+
+        Fast path: numpy inputs of the right shape and a real dtype are copied straight into
+        the C input struct; finiteness is checked by the C (status NONFINITE_INPUT), and only
+        then does Python work out which input was at fault.
+        """
+        if inputs.keys() != self._input_names:
+            self._check(inputs, batch=False)
+        for port, view in self._in_views:
+            value = inputs[port.name]
+            if (not isinstance(value, np.ndarray) or value.shape != port.shape
+                    or value.dtype.kind not in "fiu"):
+                value = self._coerce(port, value, batch=False)
+            view[...] = value
         status = self._eval(*self._args)
         if status < 0:
+            if status == self._nonfinite_input:
+                self._check(inputs, batch=False)
             self._raise_status(status)
-        return {p.name: p.from_flat(self._out[p.offset : p.offset + p.size].copy())
-                for p in self.outputs}
+        out = self._out.copy()
+        return {name: out[start:stop].reshape(shape, order="F")
+                for name, start, stop, shape in self._out_slices}
 
     def batch(self, **inputs: object) -> dict[str, np.ndarray]:
         """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape)."""

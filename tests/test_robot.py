@@ -169,3 +169,31 @@ def test_mass_matrix_is_symmetric_positive_definite(robots, states):
         M = evaluate(R.dynamics_function(robots[name]), Q, V)[0]
         assert np.allclose(M, np.swapaxes(M, 1, 2), rtol=0, atol=1e-12)
         assert np.linalg.eigvalsh(M).min() > 0
+
+
+def special_configurations(robot) -> np.ndarray:
+    """Zero, quarter-turn and near-singular configurations (aligned axes, stretched arms,
+    wrist singularities), in Pinocchio's layout."""
+    rows = []
+    for values in ([0.0], [np.pi / 2], [-np.pi / 2], [np.pi], [1e-9], [np.pi / 2 - 1e-9]):
+        q = np.zeros(robot.nq)
+        for joint in robot.joints:
+            angle = values[0]
+            if joint.kind == "continuous":
+                q[joint.idx_q : joint.idx_q + 2] = np.cos(angle), np.sin(angle)
+            else:
+                q[joint.idx_q] = angle
+        rows.append(q)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_dynamics_at_special_configurations(name, robots):
+    robot = robots[name]
+    Q = special_configurations(robot)
+    V = np.random.default_rng(3).standard_normal((len(Q), robot.nv))
+    fn = R.dynamics_function(robot)
+    out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
+    refs = [pinocchio_reference(robot, q, v, 0 * v) for q, v in zip(Q, V, strict=True)]
+    for key in ("M", "h", "g", "oMf", "J", "Jdot_qd"):
+        check(name, f"{key} (special q)", out[key], [r[key] for r in refs])

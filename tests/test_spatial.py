@@ -6,6 +6,8 @@ import casadi as cs
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hybridgen.derive import spatial as S
 
@@ -73,3 +75,21 @@ def test_skew_and_cross():
     assert np.allclose(num(S.skew(S.sx(a.reshape(3, 1)))) @ b, np.cross(a, b))
     assert np.allclose(num(S.cross(S.sx(a.reshape(3, 1)), S.sx(b.reshape(3, 1)))),
                        np.cross(a, b))
+
+
+finite = st.floats(-10, 10, allow_nan=False, allow_infinity=False)
+vec = st.lists(finite, min_size=3, max_size=3).map(np.array)
+
+
+@settings(max_examples=60, deadline=None)
+@given(v=vec, w=vec, f=vec, n=vec, rpy=vec, p=vec)
+def test_force_transform_is_the_dual_of_the_motion_transform(v, w, f, n, rpy, p):
+    """<X_m m, X_f f> = <m, f> (X_f = X_m^-T, 000 Sec. 2): power is frame-invariant."""
+    X = S.Placement(S.sx(pin.rpy.rpyToMatrix(rpy)), S.sx(p.reshape(3, 1)))
+    m = (S.sx(v.reshape(3, 1)), S.sx(w.reshape(3, 1)))
+    force = (S.sx(f.reshape(3, 1)), S.sx(n.reshape(3, 1)))
+    am, af = X.act_motion(m), X.act_force(force)
+    power = float(num(cs.dot(am[0], af[0]) + cs.dot(am[1], af[1])))
+    assert power == pytest.approx(float(v @ f + w @ n), rel=1e-12, abs=1e-9)
+    back = X.inv_act_motion(am)
+    assert np.allclose(vec6(back), np.concatenate([v, w]), atol=1e-9)
