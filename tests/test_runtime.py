@@ -41,18 +41,21 @@ def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
         inputs = {p: args[p] for p in fn.name_in()}
         batch = c_fn.batch(**inputs)
         worst_casadi = 0.0
-        for k in range(0, N_STATES, 5):
+        for k in range(N_STATES):
             ref = fn.call({p: v[k] for p, v in inputs.items()})
             single = c_fn(**{p: v[k] for p, v in inputs.items()})
             for out in fn.name_out():
                 ours = np.asarray(ref[out]).reshape(single[out].shape, order="F")
                 worst_casadi = max(worst_casadi, rel_err(single[out], ours))
                 assert np.array_equal(single[out], batch[out][k])
-        record_error(name, f"C vs CasADi: {fn_name}", worst_casadi, N_STATES // 5)
+        record_error(name, f"C vs CasADi: {fn_name}", worst_casadi, N_STATES)
         assert worst_casadi <= 1e-13
-    worst = {}
+    worst: dict[str, float] = {}
+    module = modules[name]
     for k in range(N_STATES):
-        out = modules[name]["dynamics"](q=Q[k], qd=V[k])
+        out = module["dynamics"](q=Q[k], qd=V[k])
+        out.update(module["inverse_dynamics"](q=Q[k], qd=V[k], qdd=A[k]))
+        out.update(module["regressor"](q=Q[k], qd=V[k], qdd=A[k]))
         ref = pinocchio_reference(robot, Q[k], V[k], A[k])
         for key in out:
             worst[key] = max(worst.get(key, 0.0), rel_err(out[key], ref[key]))
