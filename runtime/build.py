@@ -32,7 +32,13 @@ def compiler() -> str:
 
 
 def cache_dir() -> Path:
-    return Path(os.environ.get("HYBRIDGEN_CACHE", Path.home() / ".cache" / "hybridgen"))
+    """``$HYBRIDGEN_CACHE``, else ``~/.cache/hybridgen``, else a folder in the temp dir."""
+    if "HYBRIDGEN_CACHE" in os.environ:
+        return Path(os.environ["HYBRIDGEN_CACHE"])
+    try:
+        return Path.home() / ".cache" / "hybridgen"
+    except RuntimeError:  # no home directory (some CI and service accounts)
+        return Path(tempfile.gettempdir()) / "hybridgen-cache"
 
 
 def build(folder: str | Path, name: str, extra_flags: tuple[str, ...] = ()) -> Path:

@@ -197,3 +197,19 @@ def test_dynamics_at_special_configurations(name, robots):
     refs = [pinocchio_reference(robot, q, v, 0 * v) for q, v in zip(Q, V, strict=True)]
     for key in ("M", "h", "g", "oMf", "J", "Jdot_qd"):
         check(name, f"{key} (special q)", out[key], [r[key] for r in refs])
+
+
+@pytest.mark.parametrize("name", ["double_pendulum", "cartesian3", "finger_edu"])
+def test_dynamics_matches_lagrange_equations_in_sympy(name, robots, states):
+    """A third, independent reference (tests/lagrangian.py): Lagrange's equations in sympy."""
+    from lagrangian import lagrangian_model
+
+    robot = robots[name]
+    M_fn, h_fn, g_fn = lagrangian_model(robot)
+    Q, V, _ = (x[:50] for x in states[name])
+    fn = R.dynamics_function(robot)
+    out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
+    for key, ref_fn in (("M", M_fn), ("h", h_fn), ("g", g_fn)):
+        refs = [np.asarray(ref_fn(list(q), list(v)), dtype=float) for q, v in zip(Q, V,
+                                                                                  strict=True)]
+        check(name, f"{key} (sympy Lagrange)", out[key], refs)

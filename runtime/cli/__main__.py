@@ -65,9 +65,11 @@ def _demo(args: argparse.Namespace) -> int:
         t = demo.result.t
         ratio = np.abs(demo.error).max(axis=1) / np.abs(demo.error[0]).max()
         checkpoints = ", ".join(
-            f"t={t[k]:.1f}s |e|/|e0|={ratio[k]:.2e} (predicted {demo.predicted[k]:.2e})"
-            for k in (len(t) // 3, 2 * len(t) // 3)
+            f"|e|/|e0| at {t[k]:.1f} s = {ratio[k]:.2e} (predicted {demo.predicted[k]:.2e})"
+            for k in (len(t) // 7, 2 * len(t) // 7)
         )
+        checkpoints += (f"; residual {np.abs(demo.error[-1]).max():.1e} rad at {t[-1]:.1f} s "
+                        "(zero-order hold, proportional to dt)")
         print(f"{name}: {checkpoints} -> {path}")
     return 0
 
