@@ -197,7 +197,8 @@ class CodegenContext:
 
     def _typed_declarations(self, reg: Registered) -> str:
         f = reg.fn.name()
-        lines = [f"/* {f}: {reg.fn.name_in()} -> {reg.fn.name_out()}; derived in {reg.module}."]
+        signature = f"({', '.join(reg.fn.name_in())}) -> ({', '.join(reg.fn.name_out())})"
+        lines = [f"/* {f}{signature}; derived in {reg.module}."]
         lines.append("   Arrays are dense, column-major. */")
         for kind, inputs in (("in", True), ("out", False)):
             lines.append("typedef struct {")

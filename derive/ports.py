@@ -11,10 +11,17 @@ class Port:
 
     ``unit``: SI unit (``a|b`` where it depends on the joint type: revolute | prismatic);
     ``symbol``: the paper's symbol; ``equation``: the paper equation or identity it satisfies
-    (``"(17), 000"``), empty where none applies; ``description``: one line for the header.
+    (``"(17), 000"``), empty where none applies; ``description``: one line for the header, in
+    ASCII (it becomes a C comment; symbol and equation may use Unicode, they stay in JSON).
     """
 
     unit: str
     symbol: str
     equation: str
     description: str
+
+    def __post_init__(self) -> None:
+        for field in ("unit", "description"):
+            if not getattr(self, field).isascii():
+                raise ValueError(f"Port {field} must be ASCII (it goes into C): "
+                                 f"{getattr(self, field)!r}")

@@ -401,14 +401,14 @@ PORTS = {
                 "operational frame in the world, [[R, p], [0, 1]]"),
     "J": Port("m/rad|1", "J(q)", "", "frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear "
               "velocity of the frame origin, angular velocity (world axes)"),
-    "Jdot_qd": Port("m/s^2, rad/s^2", "J̇ q̇", "", "time variation of J times q̇: classical "
-                    "acceleration of the frame at q̈ = 0, LOCAL_WORLD_ALIGNED"),
+    "Jdot_qd": Port("m/s^2, rad/s^2", "J̇ q̇", "", "time variation of J times qd: classical "
+                    "acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED"),
     "C": Port("N m s|N s", "C(q, q̇)", "Ṁ − 2C skew", "Coriolis matrix, Christoffel form"),
-    "Mdot": Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along q̇"),
+    "Mdot": Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along qd"),
     "X": Port("m, rad", "X = [x; γ]", "001 Sec. 2", "frame position (world) and roll-pitch-yaw "
-              "angles γ, R = Rz(γ3) Ry(γ2) Rx(γ1)"),
-    "P": Port("1", "P", "Y = P Ẋ", "maps Ẋ to the frame twist [v; ω] (world axes)"),
-    "J_A": Port("m/rad|1", "J_A", "Ẋ = J_A q̇", "analytical Jacobian P⁻¹ J"),
+              "angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1)"),
+    "P": Port("1", "P", "Y = P Ẋ", "maps Xdot to the frame twist [v; w] (world axes)"),
+    "J_A": Port("m/rad|1", "J_A", "Ẋ = J_A q̇", "analytical Jacobian P^-1 J"),
     "Y": Port("various", "Y(q, q̇, q̈)", "τ = Y π", "joint-torque regressor over the 10 "
               "dynamic parameters per body (m, m c, I about the joint frame origin)"),
 }

@@ -164,3 +164,11 @@ def test_generate_is_deterministic_in_process(tmp_path):
     a = folder_files(generate(task, tmp_path / "a"))
     b = folder_files(generate(task, tmp_path / "b"))
     assert a == b
+
+
+@pytest.mark.parametrize("task", TASKS, ids=lambda p: p.stem)
+def test_generated_c_is_ascii(task):
+    """Embedded toolchains need not accept UTF-8; the C and the header are plain ASCII."""
+    name = load_task(task).name
+    for suffix in (".c", ".h"):
+        assert (ROOT / "generated" / name / f"{name}{suffix}").read_bytes().isascii()

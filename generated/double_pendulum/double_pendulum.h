@@ -117,7 +117,7 @@ extern "C" {
 #define DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero */
 
-/* double_pendulum_dynamics: ['q', 'qd'] -> ['M', 'h', 'g', 'oMf', 'J', 'Jdot_qd']; derived in hybridgen.derive.robot.
+/* double_pendulum_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -129,7 +129,7 @@ typedef struct {
   casadi_real g[2];  /* g[2] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[12];  /* J[6x2] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times q̇: classical acceleration of the frame at q̈ = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } double_pendulum_dynamics_out;
 typedef struct {
   const casadi_real* arg[double_pendulum_dynamics_SZ_ARG];
@@ -145,7 +145,7 @@ int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_i
 /* sizeof of double_pendulum_dynamics_in (which = 0), double_pendulum_dynamics_out (1), double_pendulum_dynamics_workspace (2); 0 otherwise. */
 size_t double_pendulum_dynamics_sizeof(int which);
 
-/* double_pendulum_inverse_dynamics: ['q', 'qd', 'qdd'] -> ['tau']; derived in hybridgen.derive.robot.
+/* double_pendulum_inverse_dynamics(q, qd, qdd) -> (tau); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -169,7 +169,7 @@ int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_in
 /* sizeof of double_pendulum_inverse_dynamics_in (which = 0), double_pendulum_inverse_dynamics_out (1), double_pendulum_inverse_dynamics_workspace (2); 0 otherwise. */
 size_t double_pendulum_inverse_dynamics_sizeof(int which);
 
-/* double_pendulum_coriolis: ['q', 'qd'] -> ['C', 'Mdot']; derived in hybridgen.derive.robot.
+/* double_pendulum_coriolis(q, qd) -> (C, Mdot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -177,7 +177,7 @@ typedef struct {
 } double_pendulum_coriolis_in;
 typedef struct {
   casadi_real C[4];  /* C[2x2] Coriolis matrix, Christoffel form [N m s|N s] */
-  casadi_real Mdot[4];  /* Mdot[2x2] time derivative of M along q̇ [kg m^2/s|kg/s] */
+  casadi_real Mdot[4];  /* Mdot[2x2] time derivative of M along qd [kg m^2/s|kg/s] */
 } double_pendulum_coriolis_out;
 typedef struct {
   const casadi_real* arg[double_pendulum_coriolis_SZ_ARG];
@@ -193,7 +193,7 @@ int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_i
 /* sizeof of double_pendulum_coriolis_in (which = 0), double_pendulum_coriolis_out (1), double_pendulum_coriolis_workspace (2); 0 otherwise. */
 size_t double_pendulum_coriolis_sizeof(int which);
 
-/* double_pendulum_regressor: ['q', 'qd', 'qdd'] -> ['Y']; derived in hybridgen.derive.robot.
+/* double_pendulum_regressor(q, qd, qdd) -> (Y); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */

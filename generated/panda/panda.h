@@ -135,7 +135,7 @@ extern "C" {
 #define PANDA_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero */
 
-/* panda_dynamics: ['q', 'qd'] -> ['M', 'h', 'g', 'oMf', 'J', 'Jdot_qd']; derived in hybridgen.derive.robot.
+/* panda_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -147,7 +147,7 @@ typedef struct {
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times q̇: classical acceleration of the frame at q̈ = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_dynamics_out;
 typedef struct {
   const casadi_real* arg[panda_dynamics_SZ_ARG];
@@ -163,7 +163,7 @@ int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamic
 /* sizeof of panda_dynamics_in (which = 0), panda_dynamics_out (1), panda_dynamics_workspace (2); 0 otherwise. */
 size_t panda_dynamics_sizeof(int which);
 
-/* panda_inverse_dynamics: ['q', 'qd', 'qdd'] -> ['tau']; derived in hybridgen.derive.robot.
+/* panda_inverse_dynamics(q, qd, qdd) -> (tau); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -187,7 +187,7 @@ int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* i
 /* sizeof of panda_inverse_dynamics_in (which = 0), panda_inverse_dynamics_out (1), panda_inverse_dynamics_workspace (2); 0 otherwise. */
 size_t panda_inverse_dynamics_sizeof(int which);
 
-/* panda_coriolis: ['q', 'qd'] -> ['C', 'Mdot']; derived in hybridgen.derive.robot.
+/* panda_coriolis(q, qd) -> (C, Mdot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -195,7 +195,7 @@ typedef struct {
 } panda_coriolis_in;
 typedef struct {
   casadi_real C[49];  /* C[7x7] Coriolis matrix, Christoffel form [N m s|N s] */
-  casadi_real Mdot[49];  /* Mdot[7x7] time derivative of M along q̇ [kg m^2/s|kg/s] */
+  casadi_real Mdot[49];  /* Mdot[7x7] time derivative of M along qd [kg m^2/s|kg/s] */
 } panda_coriolis_out;
 typedef struct {
   const casadi_real* arg[panda_coriolis_SZ_ARG];
@@ -211,15 +211,15 @@ int panda_coriolis_eval_batch(long n, const panda_coriolis_in* in, panda_corioli
 /* sizeof of panda_coriolis_in (which = 0), panda_coriolis_out (1), panda_coriolis_workspace (2); 0 otherwise. */
 size_t panda_coriolis_sizeof(int which);
 
-/* panda_euler_pose: ['q'] -> ['X', 'P', 'J_A']; derived in hybridgen.derive.robot.
+/* panda_euler_pose(q) -> (X, P, J_A); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
 } panda_euler_pose_in;
 typedef struct {
-  casadi_real X[6];  /* X[6] frame position (world) and roll-pitch-yaw angles γ, R = Rz(γ3) Ry(γ2) Rx(γ1) [m, rad] */
-  casadi_real P[36];  /* P[6x6] maps Ẋ to the frame twist [v; ω] (world axes) [1] */
-  casadi_real J_A[42];  /* J_A[6x7] analytical Jacobian P⁻¹ J [m/rad|1] */
+  casadi_real X[6];  /* X[6] frame position (world) and roll-pitch-yaw angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1) [m, rad] */
+  casadi_real P[36];  /* P[6x6] maps Xdot to the frame twist [v; w] (world axes) [1] */
+  casadi_real J_A[42];  /* J_A[6x7] analytical Jacobian P^-1 J [m/rad|1] */
 } panda_euler_pose_out;
 typedef struct {
   const casadi_real* arg[panda_euler_pose_SZ_ARG];
@@ -235,7 +235,7 @@ int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_eul
 /* sizeof of panda_euler_pose_in (which = 0), panda_euler_pose_out (1), panda_euler_pose_workspace (2); 0 otherwise. */
 size_t panda_euler_pose_sizeof(int which);
 
-/* panda_regressor: ['q', 'qd', 'qdd'] -> ['Y']; derived in hybridgen.derive.robot.
+/* panda_regressor(q, qd, qdd) -> (Y); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */

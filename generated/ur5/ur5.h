@@ -135,7 +135,7 @@ extern "C" {
 #define UR5_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero */
 
-/* ur5_dynamics: ['q', 'qd'] -> ['M', 'h', 'g', 'oMf', 'J', 'Jdot_qd']; derived in hybridgen.derive.robot.
+/* ur5_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -147,7 +147,7 @@ typedef struct {
   casadi_real g[6];  /* g[6] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[36];  /* J[6x6] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times q̇: classical acceleration of the frame at q̈ = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } ur5_dynamics_out;
 typedef struct {
   const casadi_real* arg[ur5_dynamics_SZ_ARG];
@@ -163,7 +163,7 @@ int ur5_dynamics_eval_batch(long n, const ur5_dynamics_in* in, ur5_dynamics_out*
 /* sizeof of ur5_dynamics_in (which = 0), ur5_dynamics_out (1), ur5_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_dynamics_sizeof(int which);
 
-/* ur5_inverse_dynamics: ['q', 'qd', 'qdd'] -> ['tau']; derived in hybridgen.derive.robot.
+/* ur5_inverse_dynamics(q, qd, qdd) -> (tau); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -187,7 +187,7 @@ int ur5_inverse_dynamics_eval_batch(long n, const ur5_inverse_dynamics_in* in, u
 /* sizeof of ur5_inverse_dynamics_in (which = 0), ur5_inverse_dynamics_out (1), ur5_inverse_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_inverse_dynamics_sizeof(int which);
 
-/* ur5_coriolis: ['q', 'qd'] -> ['C', 'Mdot']; derived in hybridgen.derive.robot.
+/* ur5_coriolis(q, qd) -> (C, Mdot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
@@ -195,7 +195,7 @@ typedef struct {
 } ur5_coriolis_in;
 typedef struct {
   casadi_real C[36];  /* C[6x6] Coriolis matrix, Christoffel form [N m s|N s] */
-  casadi_real Mdot[36];  /* Mdot[6x6] time derivative of M along q̇ [kg m^2/s|kg/s] */
+  casadi_real Mdot[36];  /* Mdot[6x6] time derivative of M along qd [kg m^2/s|kg/s] */
 } ur5_coriolis_out;
 typedef struct {
   const casadi_real* arg[ur5_coriolis_SZ_ARG];
@@ -211,15 +211,15 @@ int ur5_coriolis_eval_batch(long n, const ur5_coriolis_in* in, ur5_coriolis_out*
 /* sizeof of ur5_coriolis_in (which = 0), ur5_coriolis_out (1), ur5_coriolis_workspace (2); 0 otherwise. */
 size_t ur5_coriolis_sizeof(int which);
 
-/* ur5_euler_pose: ['q'] -> ['X', 'P', 'J_A']; derived in hybridgen.derive.robot.
+/* ur5_euler_pose(q) -> (X, P, J_A); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
 } ur5_euler_pose_in;
 typedef struct {
-  casadi_real X[6];  /* X[6] frame position (world) and roll-pitch-yaw angles γ, R = Rz(γ3) Ry(γ2) Rx(γ1) [m, rad] */
-  casadi_real P[36];  /* P[6x6] maps Ẋ to the frame twist [v; ω] (world axes) [1] */
-  casadi_real J_A[36];  /* J_A[6x6] analytical Jacobian P⁻¹ J [m/rad|1] */
+  casadi_real X[6];  /* X[6] frame position (world) and roll-pitch-yaw angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1) [m, rad] */
+  casadi_real P[36];  /* P[6x6] maps Xdot to the frame twist [v; w] (world axes) [1] */
+  casadi_real J_A[36];  /* J_A[6x6] analytical Jacobian P^-1 J [m/rad|1] */
 } ur5_euler_pose_out;
 typedef struct {
   const casadi_real* arg[ur5_euler_pose_SZ_ARG];
@@ -235,7 +235,7 @@ int ur5_euler_pose_eval_batch(long n, const ur5_euler_pose_in* in, ur5_euler_pos
 /* sizeof of ur5_euler_pose_in (which = 0), ur5_euler_pose_out (1), ur5_euler_pose_workspace (2); 0 otherwise. */
 size_t ur5_euler_pose_sizeof(int which);
 
-/* ur5_regressor: ['q', 'qd', 'qdd'] -> ['Y']; derived in hybridgen.derive.robot.
+/* ur5_regressor(q, qd, qdd) -> (Y); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
