@@ -156,7 +156,13 @@ class CodegenContext:
         return "/* " + "\n * ".join(self.banner.split("\n")) + "\n */\n"
 
     def _c_file(self, casadi_c: str) -> str:
-        typed = [f'#include "{self.name}.h"', "", "/* ---- hybridgen typed interface ---- */", ""]
+        typed = [
+            f'#include "{self.name}.h"', "",
+            "/* ---- hybridgen typed interface ---- */",
+            "#ifdef __FAST_MATH__",
+            '#error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"',
+            "#endif", "",
+        ]
         for reg in self.functions:
             typed.append(self._typed_definitions(reg))
         return (
@@ -183,14 +189,20 @@ class CodegenContext:
         decl.append(f"#endif /* {guard} */")
         return self._comment_banner() + "\n".join(decl) + "\n"
 
-    def _members(self, reg: Registered, inputs: bool) -> list[tuple[str, int, str]]:
+    @staticmethod
+    def _ports(reg: Registered, inputs: bool) -> list[tuple[str, cs.Sparsity, Port]]:
+        """(name, sparsity, documentation) of each input or output, in call order."""
         fn = reg.fn
-        n = fn.n_in() if inputs else fn.n_out()
+        if inputs:
+            return [(fn.name_in(k), fn.sparsity_in(k), reg.ports[fn.name_in(k)])
+                    for k in range(fn.n_in())]
+        return [(fn.name_out(k), fn.sparsity_out(k), reg.ports[fn.name_out(k)])
+                for k in range(fn.n_out())]
+
+    def _members(self, reg: Registered, inputs: bool) -> list[tuple[str, int, str]]:
+        """(name, number of elements, C comment) of each struct member."""
         result = []
-        for k in range(n):
-            name = fn.name_in(k) if inputs else fn.name_out(k)
-            sp = fn.sparsity_in(k) if inputs else fn.sparsity_out(k)
-            port = reg.ports[name]
+        for name, sp, port in self._ports(reg, inputs):
             shape = "x".join(str(s) for s in _shape(sp))
             result.append((name, sp.numel(), f"{name}[{shape}] {port.description} [{port.unit}]"))
         return result
@@ -281,14 +293,8 @@ class CodegenContext:
     # --- manifest ---------------------------------------------------------------------------
 
     def _port_entries(self, reg: Registered, inputs: bool) -> list[dict[str, Any]]:
-        fn = reg.fn
-        n = fn.n_in() if inputs else fn.n_out()
-        entries: list[dict[str, Any]] = []
-        for k in range(n):
-            name = fn.name_in(k) if inputs else fn.name_out(k)
-            sp = fn.sparsity_in(k) if inputs else fn.sparsity_out(k)
-            port = reg.ports[name]
-            entries.append({
+        return [
+            {
                 "name": name,
                 "shape": _shape(sp),
                 "storage": "column-major",
@@ -296,8 +302,9 @@ class CodegenContext:
                 "symbol": port.symbol,
                 "equation": port.equation,
                 "description": port.description,
-            })
-        return entries
+            }
+            for name, sp, port in self._ports(reg, inputs)
+        ]
 
     def manifest(self) -> dict[str, object]:
         functions: dict[str, object] = {}

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .models import ModelError, Robot, build_robot, example_robot_urdf, load_urdf
+from .models import ModelError, Robot, example_robot_urdf, load_urdf
 from .robot import DERIVATIONS
 
 
@@ -166,4 +166,4 @@ def task_from_urdf(
                 hashlib.sha256(spec).hexdigest())
 
 
-__all__ = ["Task", "TaskError", "load_task", "task_from_urdf", "build_robot"]
+__all__ = ["Task", "TaskError", "load_task", "task_from_urdf"]

@@ -172,3 +172,11 @@ def test_generated_c_is_ascii(task):
     name = load_task(task).name
     for suffix in (".c", ".h"):
         assert (ROOT / "generated" / name / f"{name}{suffix}").read_bytes().isascii()
+
+
+def test_fast_math_is_refused(tmp_path):
+    """-ffast-math would compile the isfinite() guards away: the generated C refuses it."""
+    proc = subprocess.run([compiler(), "-std=c99", "-O2", "-ffast-math", "-c",
+                           str(ROOT / "generated/ur5/ur5.c"), "-o", str(tmp_path / "x.o")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode != 0 and "-ffast-math breaks isfinite()" in proc.stderr

@@ -810,6 +810,9 @@ CASADI_SYMBOL_EXPORT int double_pendulum_regressor_work_bytes(casadi_int *sz_arg
 #include "double_pendulum.h"
 
 /* ---- hybridgen typed interface ---- */
+#ifdef __FAST_MATH__
+#error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
+#endif
 
 static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
   int k;

@@ -15011,6 +15011,9 @@ CASADI_SYMBOL_EXPORT int panda_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 #include "panda.h"
 
 /* ---- hybridgen typed interface ---- */
+#ifdef __FAST_MATH__
+#error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
+#endif
 
 static void panda_dynamics_zero(panda_dynamics_out* out) {
   int k;

@@ -6203,6 +6203,9 @@ CASADI_SYMBOL_EXPORT int ur5_regressor_work_bytes(casadi_int *sz_arg, casadi_int
 #include "ur5.h"
 
 /* ---- hybridgen typed interface ---- */
+#ifdef __FAST_MATH__
+#error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
+#endif
 
 static void ur5_dynamics_zero(ur5_dynamics_out* out) {
   int k;
