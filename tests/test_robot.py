@@ -64,8 +64,8 @@ def check(robot: str, quantity: str, ours: np.ndarray, refs: list[np.ndarray],
 @pytest.mark.parametrize("name", ROBOTS)
 def test_dynamics_matches_pinocchio(name, robots, states, references):
     Q, V, _ = states[name]
-    out = dict(zip(R.dynamics_function(robots[name]).name_out(),
-                   evaluate(R.dynamics_function(robots[name]), Q, V), strict=True))
+    fn = R.dynamics_function(robots[name])
+    out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
     for key in ("M", "h", "g", "oMf", "J", "Jdot_qd"):
         check(name, key, out[key], [r[key] for r in references[name]])
 
@@ -89,7 +89,6 @@ def test_regressor_times_parameters_is_rnea_with_random_parameters(name, robots,
 
     robot = robots[name]
     model = robot.model.copy()
-    rng = np.random.default_rng(5)
     pin.seed(5)
     for i in range(1, model.njoints):
         model.inertias[i] = pin.Inertia.Random()
@@ -100,7 +99,6 @@ def test_regressor_times_parameters_is_rnea_with_random_parameters(name, robots,
     data = model.createData()
     ours = [Y[k] @ pi + model.armature * A[k] for k in range(len(Q))]
     refs = [pin.rnea(model, data, Q[k], V[k], A[k]) for k in range(len(Q))]
-    assert rng is not None
     check(name, "Y pi (random params)", np.array(ours), refs)
 
 
