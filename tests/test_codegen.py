@@ -17,7 +17,7 @@ from hybridgen.runtime.build import compiler
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = sorted((ROOT / "tasks").glob("*.toml"))
-STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2"]
+STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-Wvla", "-O2"]
 FORBIDDEN = {"malloc", "calloc", "realloc", "free", "printf", "fprintf", "puts", "abort",
              "exit"}
 
@@ -92,12 +92,14 @@ def test_strict_compile_and_symbols(task, tmp_path):
 
 
 @pytest.mark.parametrize("task", TASKS, ids=lambda p: p.stem)
-def test_generated_source_has_no_dynamic_memory_stdio_or_vla(task):
+def test_generated_source_has_no_dynamic_memory_or_stdio(task):
+    """(VLAs are refused by -Wvla -Werror in the strict compile.)"""
     name = load_task(task).name
     text = (ROOT / "generated" / name / f"{name}.c").read_text()
     for word in ("malloc", "free(", "printf", "<stdio.h>", "<stdlib.h>", "alloca"):
         assert word not in text
-    assert "Do not edit" in text.split("\n", 5)[0] + text.split("\n", 5)[2]
+    banner = text.split("*/", 1)[0]
+    assert "Do not edit" in banner and f"from {task.name}" in banner
 
 
 def test_cpp_compiler_accepts_the_header(tmp_path):
