@@ -54,6 +54,8 @@ class PortLayout:
 
     def from_flat(self, flat: np.ndarray) -> np.ndarray:
         """(…, size) -> (…, *shape), the inverse of ``to_flat``."""
+        if flat.ndim == 1:  # one sample: a column-major reshape is a view
+            return flat.reshape(self.shape, order="F")
         lead = flat.shape[:-1]
         if len(self.shape) == 2:
             rows, cols = self.shape
@@ -108,7 +110,6 @@ class GeneratedFunction:
         self._input_names = {p.name for p in self.inputs}
         self._in_views = [(p, self._in[p.offset : p.offset + p.size].reshape(p.shape, order="F"))
                           for p in self.inputs]
-        self._out_slices = [(p.name, p.offset, p.offset + p.size, p.shape) for p in self.outputs]
         codes = {label: code for code, label in status_codes.items()}
         self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
 
@@ -178,8 +179,7 @@ class GeneratedFunction:
                 self._check(inputs, batch=False)
             self._raise_status(status)
         out = self._out.copy()
-        return {name: out[start:stop].reshape(shape, order="F")
-                for name, start, stop, shape in self._out_slices}
+        return {p.name: p.from_flat(out[p.offset : p.offset + p.size]) for p in self.outputs}
 
     def batch(self, **inputs: object) -> dict[str, np.ndarray]:
         """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape)."""
