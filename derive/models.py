@@ -141,17 +141,48 @@ class Robot:
         return int(self.model.nv)
 
 
+@dataclass(frozen=True)
+class Payload:
+    """A rigid body held by the operational frame (a tool, the rod of 000 Fig. 1): ``mass``
+    (kg), ``com`` (3, m, operational-frame coordinates) and ``inertia`` (3 x 3, kg m^2, about
+    the centre of mass, operational-frame axes)."""
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[tuple[float, float, float], ...]
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.mass) and self.mass > 0):
+            raise ModelError(f"payload.mass must be positive, got {self.mass}")
+        if len(self.com) != 3 or not np.all(np.isfinite(self.com)):
+            raise ModelError(f"payload.com must be 3 finite numbers, got {self.com}")
+        I = np.asarray(self.inertia, dtype=float)
+        if I.shape != (3, 3) or not np.all(np.isfinite(I)) or not np.allclose(I, I.T):
+            raise ModelError("payload.inertia must be a finite symmetric 3 x 3 matrix")
+        ev = np.linalg.eigvalsh(I)
+        if ev[0] < 0 or ev[2] > ev[0] + ev[1] + 1e-12 * max(ev[2], 1e-300):
+            raise ModelError(f"payload.inertia is not physical (principal moments {ev}: they "
+                             "must be non-negative and satisfy the triangle inequality)")
+
+    def spatial_inertia(self) -> pin.Inertia:
+        """The payload as a Pinocchio inertia in operational-frame coordinates."""
+        return pin.Inertia(self.mass, np.asarray(self.com, dtype=float),
+                           np.asarray(self.inertia, dtype=float))
+
+
 def build_robot(
     model: pin.Model,
     frame: str,
     lock: Sequence[str] = (),
     lock_positions: Mapping[str, Sequence[float]] | None = None,
     source_digest: str = "",
+    payload: Payload | None = None,
 ) -> Robot:
     """Lock joints, check the frame and the joint types, and wrap ``model`` as a ``Robot``.
 
     ``lock_positions`` maps a locked joint to its configuration (nq_j values); locked joints not
-    listed stay at the model's neutral configuration.
+    listed stay at the model's neutral configuration. A ``payload`` is rigidly attached to the
+    operational frame (added to its parent joint's body inertia).
     """
     lock_positions = dict(lock_positions or {})
     for name in list(lock) + list(lock_positions):
@@ -180,10 +211,17 @@ def build_robot(
     infos = tuple(joint_infos(model))
     if not infos:
         raise ModelError("the model has no movable joint left")
+    if payload is not None:
+        model = model.copy()
+        fr = model.frames[model.getFrameId(frame)]
+        model.inertias[fr.parentJoint] = (model.inertias[fr.parentJoint]
+                                          + fr.placement.act(payload.spatial_inertia()))
     h = hashlib.sha256()
     h.update(source_digest.encode())
     h.update(repr((frame, sorted(lock), sorted((k, list(v)) for k, v in lock_positions.items())))
              .encode())
+    if payload is not None:
+        h.update(repr(payload).encode())
     return Robot(model, frame, int(model.getFrameId(frame)), infos, h.hexdigest())
 
 
@@ -192,6 +230,7 @@ def load_urdf(
     frame: str,
     lock: Sequence[str] = (),
     lock_positions: Mapping[str, Sequence[float]] | None = None,
+    payload: Payload | None = None,
 ) -> Robot:
     """Build a ``Robot`` from a URDF file (no geometry is loaded, meshes need not exist)."""
     path = Path(urdf)
@@ -212,4 +251,5 @@ def load_urdf(
         model = pin.buildModelFromXML(text.decode())
     except (RuntimeError, ValueError) as exc:
         raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
-    return build_robot(model, frame, lock, lock_positions, hashlib.sha256(text).hexdigest())
+    return build_robot(model, frame, lock, lock_positions, hashlib.sha256(text).hexdigest(),
+                       payload)

@@ -21,9 +21,12 @@ outputs; ``PORTS`` documents every name for the manifest.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import casadi as cs
 import numpy as np
 
+from .linalg import Cholesky, min_ratio
 from .models import JointInfo, Robot
 from .ports import Port
 from .spatial import (
@@ -234,6 +237,59 @@ class SymbolicRobot:
             else:
                 T[joint.idx_q, joint.idx_v] = 1
         return T
+
+
+@dataclass(frozen=True)
+class OperationalSpace:
+    """Operational-space model of the operational frame (000 Eq. 13; Khatib 1987), LWA
+    coordinates at the frame origin, for a robot with nv >= 6 and J of full row rank:
+
+    Lambda_0 (Eq. 13) = (J M^-1 J^T)^-1 (6 x 6), Lambda_inv = J M^-1 J^T (= Phi^r of 004);
+    mu_p = mu_0 + p_0 = Jbar^T h - Lambda_0 J'qd (6), p_0 = Jbar^T g, so that
+    Lambda_0 thetadot + mu_p + f_c = f when tau = J^T f; Jbar = M^-1 J^T Lambda_0 is the
+    dynamically consistent generalized inverse (nv x 6, ``Jbar_T`` = Jbar^T is 6 x nv);
+    ``pivot_ratio``: smallest relative Cholesky pivot of M and of Lambda_inv.
+    """
+
+    M: cs.SX
+    h: cs.SX
+    g: cs.SX
+    J: cs.SX
+    Jdot_qd: cs.SX
+    M_chol: Cholesky
+    Lambda_inv: cs.SX
+    Lambda_inv_chol: Cholesky
+    Lambda_0: cs.SX
+    Jbar_T: cs.SX
+    mu_p: cs.SX
+    pivot_ratio: cs.SX
+
+    def null_space_torque(self, tau_0: cs.SX) -> cs.SX:
+        """(1 - J^T Jbar^T) tau_0: the part of tau_0 that leaves the frame's acceleration
+        unchanged (dynamically consistent null space; zero for nv = 6)."""
+        return tau_0 - cs.mtimes(self.J.T, cs.mtimes(self.Jbar_T, tau_0))
+
+
+def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
+    """Build ``OperationalSpace`` from one expression graph: CRBA, RNEA, J and J'qd, then
+    Cholesky solves (no explicit inverse of M)."""
+    v = sym.velocities(qd)
+    M = sym.crba()
+    h = sym.rnea(qd, None, gravity=True, v=v)
+    g = sym.rnea(cs.SX.zeros(sym.n), None, gravity=True)
+    J = sym.frame_jacobian()
+    Jdot_qd = sym.frame_jdot_qd(qd, v=v)
+    M_chol = Cholesky(M)
+    W = M_chol.solve_lower(J.T)  # L^-1 J^T, nv x 6
+    Lambda_inv = cs.mtimes(W.T, W)
+    Lambda_inv_chol = Cholesky(Lambda_inv)
+    Lambda_0 = Lambda_inv_chol.inverse()
+    Minv_JT = M_chol.solve_upper(W)
+    Jbar_T = cs.mtimes(Lambda_0, Minv_JT.T)
+    mu_p = cs.mtimes(Jbar_T, h) - cs.mtimes(Lambda_0, Jdot_qd)
+    return OperationalSpace(M, h, g, J, Jdot_qd, M_chol, Lambda_inv, Lambda_inv_chol, Lambda_0,
+                            Jbar_T, mu_p, min_ratio(M_chol.pivot_ratio,
+                                                    Lambda_inv_chol.pivot_ratio))
 
 
 # --- derived quantities as casadi.Function -----------------------------------------------------

@@ -12,8 +12,17 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     lock = ["panda_finger_joint1"]     # optional: joints removed from the model ...
     lock_positions = { panda_finger_joint1 = [0.02] }   # ... at these positions (default neutral)
 
+    [robot.payload]                    # optional: rigid body held by the operational frame
+    mass = 0.4                         # kg
+    com = [0.0, 0.0, 0.1]              # m, operational-frame coordinates
+    inertia = [ixx, iyy, izz, ixy, ixz, iyz]   # kg m^2 about the com, operational-frame axes
+
+    [contact]                          # optional: contact model of paper 000 (derive/contact.py)
+    vertices = [{ position = [0, 0, 0.3], normal = [0, 0, 1] }]   # or normals / tangents / rank
+    # frame = "world"                  # for normals/tangents: "world" or the operational frame
+
     [codegen]
-    functions = ["dynamics"]           # names from hybridgen.derive.robot.DERIVATIONS
+    functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 
 Errors are ``TaskError`` with the file and the dotted field in the message.
 """
@@ -27,8 +36,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .models import ModelError, Robot, example_robot_urdf, load_urdf
-from .robot import DERIVATIONS
+from .contact import ContactError, ContactSpec, parse_contact
+from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
+from .schemes import DERIVATIONS
 
 
 class TaskError(ValueError):
@@ -36,8 +46,9 @@ class TaskError(ValueError):
 
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
-_TOP_KEYS = {"name", "description", "robot", "codegen"}
-_ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions"}
+_TOP_KEYS = {"name", "description", "robot", "contact", "codegen"}
+_ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload"}
+_PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
 
 
@@ -53,6 +64,7 @@ class Task:
     robot_source: str
     functions: tuple[str, ...]
     digest: str
+    contact: ContactSpec | None = None
 
 
 def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
@@ -78,14 +90,46 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
-def check_functions(functions: list[str], what: str) -> tuple[str, ...]:
-    """Function names known to the derivations, without repeats."""
+def check_functions(functions: list[str], what: str, contact: ContactSpec | None = None
+                    ) -> tuple[str, ...]:
+    """Function names known to the derivations, without repeats; those that need a contact
+    model need a ``[contact]`` table."""
     for fn in functions:
         if fn not in DERIVATIONS:
             raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
+        needs = DERIVATIONS[fn].needs_contact
+        if needs and contact is None:
+            raise TaskError(f"{what}: '{fn}' needs a [contact] table")
+        if needs == "geometry" and contact is not None and contact.kind == "runtime":
+            raise TaskError(f"{what}: '{fn}' computes N from the task's contact geometry, but "
+                            "[contact] only gives a rank (N is a run-time input)")
     if len(set(functions)) != len(functions) or not functions:
         raise TaskError(f"{what}: list each function once, at least one")
     return tuple(functions)
+
+
+def _payload(table: Any, path: Path) -> Payload:
+    where = "robot.payload."
+    if not isinstance(table, dict):
+        raise TaskError(f"{path}: field 'robot.payload' must be a table")
+    _check_keys(table, _PAYLOAD_KEYS, where, path)
+    missing = _PAYLOAD_KEYS - set(table)
+    if missing:
+        raise TaskError(f"{path}: missing field '{where}{sorted(missing)[0]}'")
+    mass = table["mass"]
+    com, inertia = table["com"], table["inertia"]
+    if not isinstance(mass, int | float) or isinstance(mass, bool):
+        raise TaskError(f"{path}: field '{where}mass' must be a number")
+    for key, value, n in (("com", com, 3), ("inertia", inertia, 6)):
+        if (not isinstance(value, list) or len(value) != n
+                or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)):
+            raise TaskError(f"{path}: field '{where}{key}' must be a list of {n} numbers")
+    ixx, iyy, izz, ixy, ixz, iyz = (float(x) for x in inertia)
+    matrix = ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+    try:
+        return Payload(float(mass), (float(com[0]), float(com[1]), float(com[2])), matrix)
+    except ModelError as exc:
+        raise TaskError(f"{path}: robot.{exc}") from exc
 
 
 def load_task(path: str | Path) -> Task:
@@ -128,9 +172,17 @@ def load_task(path: str | Path) -> Task:
             rel = _get(robot_table, "urdf", str, "robot.", path)
             urdf_path = path.parent / rel
             source = f"urdf:{rel}"
-        robot = load_urdf(urdf_path, frame, lock, lock_positions)
+        payload = _payload(robot_table["payload"], path) if "payload" in robot_table else None
+        robot = load_urdf(urdf_path, frame, lock, lock_positions, payload)
     except ModelError as exc:
         raise TaskError(f"{path}: robot: {exc}") from exc
+
+    contact = None
+    if "contact" in data:
+        try:
+            contact = parse_contact(_get(data, "contact", dict, "", path), frame)
+        except ContactError as exc:
+            raise TaskError(f"{path}: {exc}") from exc
 
     codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
     _check_keys(codegen, _CODEGEN_KEYS, "codegen.", path)
@@ -139,7 +191,8 @@ def load_task(path: str | Path) -> Task:
         if "functions" in codegen
         else ["dynamics"]
     )
-    functions_checked = check_functions(functions, f"{path}: field 'codegen.functions'")
+    functions_checked = check_functions(functions, f"{path}: field 'codegen.functions'",
+                                        contact)
     return Task(
         name=name,
         description=description,
@@ -148,6 +201,7 @@ def load_task(path: str | Path) -> Task:
         robot_source=source,
         functions=functions_checked,
         digest=hashlib.sha256(raw).hexdigest(),
+        contact=contact,
     )
 
 

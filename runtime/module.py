@@ -129,6 +129,8 @@ class GeneratedFunction:
             raise InputError(f"{where} must hold real numbers of shape {expected}, "
                              f"got dtype {array.dtype}")
         lead = array.shape[:1] if batch else ()
+        if len(port.shape) == 1 and array.shape == lead + port.shape + (1,):
+            array = array.reshape(lead + port.shape)  # an n x 1 matrix for an n-vector port
         if array.shape != lead + port.shape or (batch and array.ndim == 0):
             raise InputError(f"{where} must have shape {expected}, got {array.shape}")
         if batch and count is not None and array.shape[0] != count:

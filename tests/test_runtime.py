@@ -72,6 +72,14 @@ def test_output_shapes_follow_the_manifest(modules):
     assert batch["J"].shape == (3, 6, 7) and batch["h"].shape == (3, 7)
 
 
+def test_column_matrix_is_accepted_for_a_vector_port(modules):
+    """An n x 1 array (as numpy slicing of a 6 x 1 N gives) holds the same numbers as the
+    n-vector the port expects."""
+    fn = modules["panda"]["dynamics"]
+    q = np.linspace(-1, 1, 7)
+    assert np.array_equal(fn(q=q[:, None], qd=q)["M"], fn(q=q, qd=q)["M"])
+
+
 def test_outputs_are_copies(modules):
     fn = modules["ur5"]["dynamics"]
     first = fn(q=np.zeros(6), qd=np.zeros(6))["M"]
@@ -84,7 +92,7 @@ def test_outputs_are_copies(modules):
     ("inputs", "message"),
     [
         ({"q": np.zeros(6), "qd": np.zeros(7)}, "input 'q' must have shape (7,), got (6,)"),
-        ({"q": np.zeros((7, 1)), "qd": np.zeros(7)}, "got (7, 1)"),
+        ({"q": np.zeros((1, 7)), "qd": np.zeros(7)}, "got (1, 7)"),
         ({"q": np.zeros(7)}, "missing ['qd']"),
         ({"q": np.zeros(7), "qd": np.zeros(7), "qdd": np.zeros(7)}, "unexpected ['qdd']"),
         ({"q": np.zeros(7, dtype=complex), "qd": np.zeros(7)}, "got dtype complex128"),

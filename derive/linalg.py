@@ -1,0 +1,112 @@
+"""Straight-line linear algebra on CasADi SX for the generated real-time code.
+
+Hand-written because CasADi's symbolic ``solve``/``inv`` expand into cofactor or QR graphs that
+neither guard their pivots nor exploit symmetry; here every solve with a symmetric positive
+definite matrix is a Cholesky factorisation A = L L^T followed by two triangular solves, with
+the smallest relative pivot returned so that the generated wrapper can report ill-conditioning
+(status SINGULAR) instead of emitting Inf/NaN. Pivots are clamped to a tiny positive value so
+that every output stays finite even then.
+
+Also here: a Householder complement (an orthonormal basis of null(X^T), used for reciprocal
+complements N <-> T) and symmetric-part helpers.
+"""
+
+from __future__ import annotations
+
+import casadi as cs
+
+PIVOT_FLOOR = 1e-300
+PIVOT_THRESHOLD = 1e-12  # relative pivot below which generated code reports STATUS_SINGULAR
+
+
+class Cholesky:
+    """A = L L^T of a symmetric positive definite n x n SX matrix (only the lower triangle of A
+    is read). ``pivot_ratio`` = min_k d_k / A_kk over the pivots d_k = L_kk^2, in (0, 1] for an
+    SPD matrix; it tends to 0 as A approaches singularity (relative to its own diagonal)."""
+
+    def __init__(self, A: cs.SX):
+        n = A.shape[0]
+        if A.shape != (n, n):
+            raise ValueError(f"Cholesky: square matrix expected, got {A.shape}")
+        self.n = n
+        L = cs.SX.zeros(n, n)
+        ratios = []
+        for k in range(n):
+            d = A[k, k] - sum((L[k, j] ** 2 for j in range(k)), cs.SX(0))
+            ratios.append(d / A[k, k])
+            lkk = cs.sqrt(cs.fmax(d, PIVOT_FLOOR))
+            L[k, k] = lkk
+            for i in range(k + 1, n):
+                s = A[i, k] - sum((L[i, j] * L[k, j] for j in range(k)), cs.SX(0))
+                L[i, k] = s / lkk
+        self.L = L
+        self.pivot_ratio = ratios[0] if n == 1 else cs.mmin(cs.vertcat(*ratios))
+
+    def solve_lower(self, B: cs.SX) -> cs.SX:
+        """L^-1 B by forward substitution."""
+        L, n = self.L, self.n
+        X = cs.SX.zeros(n, B.shape[1])
+        for c in range(B.shape[1]):
+            for i in range(n):
+                s = B[i, c] - sum((L[i, j] * X[j, c] for j in range(i)), cs.SX(0))
+                X[i, c] = s / L[i, i]
+        return X
+
+    def solve_upper(self, B: cs.SX) -> cs.SX:
+        """L^-T B by back substitution."""
+        L, n = self.L, self.n
+        X = cs.SX.zeros(n, B.shape[1])
+        for c in range(B.shape[1]):
+            for i in reversed(range(n)):
+                s = B[i, c] - sum((L[j, i] * X[j, c] for j in range(i + 1, n)), cs.SX(0))
+                X[i, c] = s / L[i, i]
+        return X
+
+    def solve(self, B: cs.SX) -> cs.SX:
+        """A^-1 B (n x m)."""
+        return self.solve_upper(self.solve_lower(B))
+
+    def inverse(self) -> cs.SX:
+        """A^-1, symmetric: W^T W with W = L^-1."""
+        W = self.solve_lower(cs.SX.eye(self.n))
+        return cs.mtimes(W.T, W)
+
+    def congruence_inverse(self, X: cs.SX) -> cs.SX:
+        """X^T A^-1 X (m x m, symmetric) as (L^-1 X)^T (L^-1 X)."""
+        W = self.solve_lower(X)
+        return cs.mtimes(W.T, W)
+
+
+def min_ratio(*ratios: cs.SX) -> cs.SX:
+    """The smallest of several pivot ratios (one scalar)."""
+    return ratios[0] if len(ratios) == 1 else cs.mmin(cs.vertcat(*ratios))
+
+
+def householder_complement(X: cs.SX) -> cs.SX:
+    """An orthonormal basis (6 x (n - m)) of null(X^T) for a full-column-rank n x m X.
+
+    Householder QR of X without column pivoting (backward stable for full column rank); the
+    reflector signs follow the pivot's sign to avoid cancellation. The last n - m columns of
+    Q = H_1 ... H_m span the Euclidean orthogonal complement of range(X), i.e. X^T Q_2 = 0.
+    """
+    n, m = X.shape
+    R = cs.SX(X)
+    reflectors = []
+    for k in range(m):
+        x = R[k:, k]
+        alpha = cs.norm_2(x)
+        sign = cs.if_else(x[0] >= 0, 1, -1)
+        v = cs.SX(x)
+        v[0] = x[0] + sign * alpha
+        vv = cs.fmax(cs.dot(v, v), PIVOT_FLOOR)
+        R[k:, :] = R[k:, :] - cs.mtimes(v, cs.mtimes(v.T, R[k:, :])) * (2 / vv)
+        reflectors.append((k, v, vv))
+    Q2 = cs.SX.zeros(n, n - m)
+    for c in range(n - m):
+        Q2[m + c, c] = 1
+    for k, v, vv in reversed(reflectors):
+        Q2[k:, :] = Q2[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Q2[k:, :])) * (2 / vv)
+    return Q2
+
+
+__all__ = ["Cholesky", "householder_complement", "min_ratio"]

@@ -1,0 +1,232 @@
+"""Closed-loop scenarios of papers 000 and 004 on the generated C, against ``ContactPlant``.
+
+``rod_scenario`` is 000's Fig. 1 task: the Panda holds a rod whose ends touch two faces along
+skew normals; the rod translates along n1 x n2 and turns about its own axis (both motions keep
+the vertices on their planes) while the contact forces follow alpha_d through the Fig. 5 loop.
+``push_scenario`` is 004's task: the tool tip presses on a plate whose dynamics the controller
+does not know, while the tip slides along it. Both log, every sample, the quantities the
+papers make claims about; the tests assert on them and ``make demo`` plots them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from ..derive.task import Task
+from .contact_plant import (
+    ContactPlant,
+    Dynamics,
+    PlantState,
+    TranslatingEnvironment,
+    Vertex,
+    object_inertia,
+    simulate,
+)
+from .module import GeneratedModule
+
+PANDA_READY = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+
+
+@dataclass
+class Log:
+    """Per-sample records (lists of floats or arrays), keyed by name."""
+
+    rows: dict[str, list] = field(default_factory=dict)
+
+    def add(self, **values: object) -> None:
+        for key, value in values.items():
+            self.rows.setdefault(key, []).append(value)
+
+    def __getitem__(self, key: str) -> np.ndarray:
+        return np.asarray(self.rows[key])
+
+
+def _pose_error(p_d: np.ndarray, R_d: np.ndarray, oMf: np.ndarray) -> np.ndarray:
+    """[p_d - p; log(R_d R^T)] (world axes)."""
+    R, p = oMf[:3, :3], oMf[:3, 3]
+    return np.concatenate([p_d - p, pin.log3(R_d @ R.T)])
+
+
+def _relative(a: np.ndarray, b: np.ndarray) -> float:
+    return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(b)), 1e-300)
+
+
+def rod_scenario(
+    module: GeneratedModule,
+    task: Task,
+    environment: TranslatingEnvironment | None = None,
+    duration: float = 2.0,
+    dt: float = 1e-3,
+    release_time: float = float("inf"),
+    filtered: bool = True,
+    controller_module: GeneratedModule | None = None,
+    kp: float = 400.0,
+    kd: float = 40.0,
+) -> Log:
+    """Run 000's Fig. 1 task; returns the log.
+
+    ``release_time``: the second face is withdrawn then (contact breaks); ``filtered=False``
+    applies Eq. (21) to the unfiltered commands (no Omega_m(B), Omega_f(A)); a different
+    ``controller_module`` (e.g. derived without the rod) gives the controller a wrong Lambda.
+    Logged: pose error, plant contact forces alpha vs alpha_d and alpha_meas, the residuals
+    |thetadot' - Omega_m(B) thetadot'_u| / |.| and |f_c - Omega_f(A) f_cu| / |.| at every
+    sample (exact instantaneous plant dynamics), the powers of Figs. 6-7, and the gaps.
+    """
+    ctrl = controller_module or module
+    contact = task.contact
+    assert contact is not None and contact.positions is not None and contact.normals is not None
+    payload_mass = 0.4
+    payload = pin.Inertia(payload_mass, np.zeros(3), np.diag([0.00834, 0.00002, 0.00834]))
+    vertices = [Vertex(p, n, release_time if i == 1 else float("inf"))
+                for i, (p, n) in enumerate(zip(contact.positions, contact.normals, strict=True))]
+    state0 = PlantState(PANDA_READY.copy(), np.zeros(7))
+    plant = ContactPlant(task.robot.model, task.robot.frame, vertices, state0, environment)
+    oMf0 = module["dynamics"](q=state0.q, qd=state0.v)["oMf"]
+    n1, n2 = contact.normals[0], contact.normals[1]
+    slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
+    rod_axis = oMf0[:3, 1]
+    amp, turn, w = 0.05, 0.3, 2.0
+
+    def desired(t: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        sn, cn = np.sin(w * t), np.cos(w * t)
+        p = oMf0[:3, 3] + slide * amp * sn
+        if environment is not None:
+            p = p + environment.w[:3] * s
+        R = pin.exp3(rod_axis * turn * sn) @ oMf0[:3, :3]
+        v = np.concatenate([slide * amp * w * cn, rod_axis * turn * w * cn])
+        a = -w * w * np.concatenate([slide * amp * sn, rod_axis * turn * sn])
+        return p, R, v, a
+
+    log = Log()
+    z = np.zeros(contact.rank)
+    last: dict[str, Dynamics] = {}
+    zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
+
+    def controller(t: float, x: PlantState) -> np.ndarray:
+        nonlocal z
+        env = environment
+        v_e = env.v_e(x.sd) if env else zeros6
+        Phi_e = env.Phi_e() if env else zeros66
+        b_e = env.b_e(t, x.s, x.sd) if env else zeros6
+        c = ctrl["contact"](q=x.q, qd=x.v, v_e=v_e)
+        cd = ctrl["contact_dynamics"](q=x.q, qd=x.v, f=zeros6, N=c["N"], T=c["T"],
+                                      Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e, b_e=b_e)
+        L0 = cd["Lambda_0"]
+        oMf = module["dynamics"](q=x.q, qd=x.v)["oMf"]
+        p_d, R_d, v_d, a_d = desired(t, x.s)
+        e = _pose_error(p_d, R_d, oMf)
+        theta_dot_u = a_d + kd * (v_d - c["theta"]) + kp * e - c["Tdot_beta"]
+        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * t), 8.0])
+        L0o = object_inertia(payload, oMf[:3, :3])
+        if "dyn" in last:  # the wrist sensor reads the previous sample's wrench
+            f_meas = plant.measured_wrench(last["dyn"], L0o)
+        else:
+            f_meas = c["N"] @ alpha_d
+        fl = ctrl["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"], Lambda_0o=L0o,
+                                alpha_d=alpha_d, z=z, k_p=np.full(2, 0.2),
+                                k_i=np.full(2, 5.0), dt=np.array([dt]))
+        z = fl["z_next"]
+        out = ctrl["decoupled_control"](
+            q=x.q, qd=x.v, N=c["N"], T=c["T"], Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e,
+            b_e=b_e, A=L0, B=np.linalg.inv(L0), theta_dot_u=theta_dot_u, f_cu=fl["f_cu"],
+            tau_0=-5.0 * x.v)
+        tau = out["tau"]
+        if not filtered:
+            f_cu = fl["f_cu"]
+            f = (L0 @ (theta_dot_u + Phi_e @ f_cu + c["Tdot_beta"] + b_e) + f_cu + cd["mu_p"])
+            tau = module["dynamics"](q=x.q, qd=x.v)["J"].T @ f
+        dyn = plant.solve(t, x, tau, stabilize=False)
+        a_e = environment.w * dyn.sdd if environment else zeros6
+        theta_dot_prime = dyn.frame_acceleration - a_e - c["Tdot_beta"]
+        last["dyn"] = dyn
+        log.add(t=t, pose_error=np.linalg.norm(e[:3]), orientation_error=np.linalg.norm(e[3:]),
+                alpha=dyn.alpha, alpha_d=alpha_d, alpha_meas=fl["alpha_meas"],
+                motion_residual=_relative(theta_dot_prime, out["theta_dot_comm"]),
+                force_residual=_relative(dyn.f_c, out["f_ccomm"]),
+                power=fl["power"].item(), power_projected=fl["power_projected"].item(),
+                power_end_effector=float((c["theta"] + v_e) @ (c["N"] @ fl["alpha_meas"])),
+                gap=np.abs(plant.gaps(t, x)).max() if plant.active(t) else 0.0,
+                separation=plant.separation(x, 1), s=x.s)
+        return tau
+
+    simulate(plant, controller, state0, dt, duration)
+    return log
+
+
+def push_scenario(
+    module: GeneratedModule,
+    task: Task,
+    environment: TranslatingEnvironment,
+    duration: float = 1.5,
+    dt: float = 1e-3,
+    kp: float = 400.0,
+    kd: float = 40.0,
+    force_gain: float = 2.0,
+    u_f_target: Callable[[float], float] = lambda t: 15.0,
+) -> Log:
+    """Run 004's task: one vertex (the tool tip) on a plate with unknown mass-spring-damper
+    dynamics; the tip slides on the plate and turns, the controller (13) knows nothing of the
+    plate. u_m commands the tangential acceleration a1^r (PD on the pose, in S1 coordinates),
+    u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus
+    integral action on the measured contact force). Logged: tangential tracking error, contact
+    force, plate motion and the residuals of (14) and (15)."""
+    contact = task.contact
+    assert contact is not None and contact.positions is not None and contact.normals is not None
+    vertices = [Vertex(p, n) for p, n in zip(contact.positions, contact.normals, strict=True)]
+    state0 = PlantState(PANDA_READY.copy(), np.zeros(7))
+    plant = ContactPlant(task.robot.model, task.robot.frame, vertices, state0, environment)
+    oMf0 = module["dynamics"](q=state0.q, qd=state0.v)["oMf"]
+    normal = contact.normals[0]
+    slide = np.cross(normal, [0.0, 1.0, 0.0])
+    slide /= np.linalg.norm(slide)
+    amp, w = 0.05, 3.0
+    log = Log()
+    zeros6 = np.zeros(6)
+    integral = 0.0
+    last: dict[str, float] = {}
+
+    def controller(t: float, x: PlantState) -> np.ndarray:
+        nonlocal integral
+        c = module["contact"](q=x.q, qd=x.v, v_e=zeros6)  # the plate's motion is unknown
+        S1, T2 = c["T"], c["N"].reshape(6, -1)
+        oMf = module["dynamics"](q=x.q, qd=x.v)["oMf"]
+        sn, cn = np.sin(w * t), np.cos(w * t)
+        p_d = oMf0[:3, 3] + slide * amp * sn
+        v_d = np.concatenate([slide * amp * w * cn, zeros6[:3]])
+        a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
+        e = _pose_error(p_d, oMf0[:3, :3], oMf)
+        a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
+        probe = module["unknown_env_control"](q=x.q, qd=x.v, S1=S1, T2=T2,
+                                              u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
+                                              tau_0=np.zeros(7))
+        u_m = probe["T1"].T @ a_cmd
+        f_d = u_f_target(t)
+        if "alpha" in last:  # integral action on the measured contact force (previous sample)
+            integral += dt * (f_d - last["alpha"])
+        u_f = np.array([f_d + force_gain * integral])
+        out = module["unknown_env_control"](q=x.q, qd=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
+                                            tau_0=-5.0 * x.v)
+        dyn = plant.solve(t, x, out["tau"], stabilize=False)
+        last["alpha"] = float(dyn.alpha[0])
+        a_r = dyn.frame_acceleration  # a^r of Eq. (1): the frame's acceleration
+        a1 = out["T1"].T @ a_r
+        a2 = T2.T @ a_r
+        f2_c = out["S2"].reshape(6, -1).T @ dyn.f_c
+        combined = f2_c + np.linalg.solve(np.reshape(out["Phi_22_r"], (a2.size, a2.size)), a2)
+        e_t = e[:3] - normal * (normal @ e[:3])
+        log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
+                motion_channel_error=np.linalg.norm(out["T1"].T @ e),
+                orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.s,
+                motion_residual=_relative(a1, u_m),
+                force_residual=_relative(combined, u_f))
+        return out["tau"]
+
+    simulate(plant, controller, state0, dt, duration)
+    return log
+
+
+__all__ = ["Log", "PANDA_READY", "push_scenario", "rod_scenario"]
