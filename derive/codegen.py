@@ -264,12 +264,12 @@ class CodegenContext:
             lines.append(f"  work->res[{k}] = out->{name};")
         lines.append(f"  if ({f}(work->arg, work->res, work->iw, work->w, 0)) "
                      f"{{ {f}_zero(out); return {st}EVAL_FAILED; }}")
-        for name, numel, _ in outs:
-            lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(out->{name}[k])) "
-                         f"{{ {f}_zero(out); return {st}NONFINITE_OUTPUT; }}")
         if any(name == "pivot_ratio" for name, _, _ in outs):
             lines.append(f"  if (!(out->pivot_ratio[0] >= {PIVOT_THRESHOLD!r})) "
                          f"{{ {f}_zero(out); return {st}SINGULAR; }}")
+        for name, numel, _ in outs:
+            lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(out->{name}[k])) "
+                         f"{{ {f}_zero(out); return {st}NONFINITE_OUTPUT; }}")
         lines += [f"  return {st}OK;", "}", ""]
         lines += [
             f"int {f}_eval_batch(long n, const {f}_in* in, {f}_out* out, {f}_workspace* work,"

@@ -21,8 +21,9 @@ PIVOT_THRESHOLD = 1e-12  # relative pivot below which generated code reports STA
 
 class Cholesky:
     """A = L L^T of a symmetric positive definite n x n SX matrix (only the lower triangle of A
-    is read). ``pivot_ratio`` = min_k d_k / A_kk over the pivots d_k = L_kk^2, in (0, 1] for an
-    SPD matrix; it tends to 0 as A approaches singularity (relative to its own diagonal)."""
+    is read). ``pivot_ratio`` = min_k d_k / |A_kk| over the pivots d_k = L_kk^2, in (0, 1] for
+    an SPD matrix; it tends to 0 as A approaches singularity (relative to its own diagonal) and
+    is <= 0 for an indefinite or negative matrix."""
 
     def __init__(self, A: cs.SX):
         n = A.shape[0]
@@ -33,7 +34,7 @@ class Cholesky:
         ratios = []
         for k in range(n):
             d = A[k, k] - sum((L[k, j] ** 2 for j in range(k)), cs.SX(0))
-            ratios.append(d / A[k, k])
+            ratios.append(d / cs.fmax(cs.fabs(A[k, k]), PIVOT_FLOOR))
             lkk = cs.sqrt(cs.fmax(d, PIVOT_FLOOR))
             L[k, k] = lkk
             for i in range(k + 1, n):

@@ -66,9 +66,16 @@ def rod_scenario(
     controller_module: GeneratedModule | None = None,
     kp: float = 400.0,
     kd: float = 40.0,
+    target_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    unit_metrics: bool = False,
 ) -> Log:
     """Run 000's Fig. 1 task; returns the log.
 
+    The filters use A = Lambda_0 and B = Lambda_0^-1 (N' = Lambda_0 T, T' = Lambda_0^-1 N), or
+    A = B = 1 with ``unit_metrics`` (any SPD pair gives (24), (25)).
+    ``target_offset`` (m, world) shifts the desired position, e.g. into a face, as a wrong
+    estimate of the environment's geometry would: the motion command then has components
+    along N, which the filter Omega_m(B) must remove.
     ``release_time``: the second face is withdrawn then (contact breaks); ``filtered=False``
     applies Eq. (21) to the unfiltered commands (no Omega_m(B), Omega_f(A)); a different
     ``controller_module`` (e.g. derived without the rod) gives the controller a wrong Lambda.
@@ -93,7 +100,7 @@ def rod_scenario(
 
     def desired(t: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         sn, cn = np.sin(w * t), np.cos(w * t)
-        p = oMf0[:3, 3] + slide * amp * sn
+        p = oMf0[:3, 3] + slide * amp * sn + np.asarray(target_offset)
         if environment is not None:
             p = p + environment.w[:3] * s
         R = pin.exp3(rod_axis * turn * sn) @ oMf0[:3, :3]
@@ -132,7 +139,9 @@ def rod_scenario(
         z = fl["z_next"]
         out = ctrl["decoupled_control"](
             q=x.q, qd=x.v, N=c["N"], T=c["T"], Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e,
-            b_e=b_e, A=L0, B=np.linalg.inv(L0), theta_dot_u=theta_dot_u, f_cu=fl["f_cu"],
+            b_e=b_e, A=np.eye(6) if unit_metrics else L0,
+            B=np.eye(6) if unit_metrics else np.linalg.inv(L0), theta_dot_u=theta_dot_u,
+            f_cu=fl["f_cu"],
             tau_0=-5.0 * x.v)
         tau = out["tau"]
         if not filtered:

@@ -29,3 +29,30 @@ def pytest_terminal_summary(terminalreporter):
     terminalreporter.section("worst relative errors against references")
     for (robot, quantity), (err, states) in sorted(ERROR_REPORT.items()):
         terminalreporter.write_line(f"{robot:28s} {quantity:22s} {err:9.2e}  ({states} states)")
+
+
+RANK_FUNCTIONS = ("complement", "projections", "projections_general", "contact_dynamics",
+                  "decoupled_control", "special_basis", "unknown_env_contact",
+                  "unknown_env_control")
+
+
+@pytest.fixture(scope="session")
+def rank_modules(tmp_path_factory):
+    """{r: (task, module)} for r = 1..5: the UR5 (6 DoF, tool0) with a run-time contact of
+    rank r, every contact function generated and compiled."""
+    import dataclasses
+    from pathlib import Path
+
+    from hybridgen.derive.codegen import generate
+    from hybridgen.derive.contact import ContactSpec
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+
+    base = load_task(Path(__file__).resolve().parents[1] / "tasks" / "ur5.toml")
+    out = {}
+    root = tmp_path_factory.mktemp("ranks")
+    for r in range(1, 6):
+        task = dataclasses.replace(base, name=f"ur5_rank{r}", contact=ContactSpec("runtime", r),
+                                   functions=RANK_FUNCTIONS)
+        out[r] = (task, load(generate(task, root / task.name)))
+    return out

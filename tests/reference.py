@@ -196,3 +196,58 @@ def mass_matrix(robot: Robot, q: np.ndarray) -> np.ndarray:
 def integrate(robot: Robot, q: np.ndarray, dv: np.ndarray) -> np.ndarray:
     """q (+) dv on the configuration manifold (continuous joints stay on the circle)."""
     return pin.integrate(robot.model, q, dv)
+
+
+# --- contact-model references (papers 000 and 004) ------------------------------------------
+
+
+def random_spd(rng: np.random.Generator, n: int = 6, cond: float = 1e3) -> np.ndarray:
+    """A symmetric positive definite n x n matrix with condition number ``cond``."""
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (Q * np.geomspace(1.0, 1.0 / cond, n)) @ Q.T * rng.uniform(0.5, 5.0)
+
+
+def random_spsd(rng: np.random.Generator, rank: int, n: int = 6) -> np.ndarray:
+    """A symmetric positive semi-definite n x n matrix of the given rank (0..n)."""
+    W = rng.standard_normal((n, rank))
+    return W @ W.T
+
+
+def null_space(X: np.ndarray) -> np.ndarray:
+    """Orthonormal basis of null(X^T) by SVD (numpy's reference for reciprocal complements)."""
+    _, _, Vt = np.linalg.svd(X.T)
+    return Vt[X.shape[1]:].T
+
+
+def _mixing(rng: np.random.Generator, n: int) -> np.ndarray:
+    """A random n x n matrix with singular values spread over [0.1, 3] (condition <= 30)."""
+    U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+    return (U * rng.uniform(0.1, 3.0, n)) @ V
+
+
+def random_contact(rng: np.random.Generator, r: int) -> tuple[np.ndarray, np.ndarray]:
+    """Random N (6 x r) and T (6 x (6 - r)) with N^T T = 0, neither normalised nor orthogonal
+    (the paper allows any bases, 000 Sec. 3), each with condition number <= 30."""
+    Q, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+    return Q[:, :r] @ _mixing(rng, r), Q[:, r:] @ _mixing(rng, 6 - r)
+
+
+RECIPROCAL_CHANGES = ("reference point", "rotation", "length unit", "general")
+
+
+def reciprocal_change(rng: np.random.Generator, kind: str) -> np.ndarray:
+    """A random change of reciprocal coordinates X_m (X_f = X_m^-T) of one ``kind``: moving
+    the reference point, rotating the axes, metres -> millimetres, or a general invertible
+    matrix (004 Sec. 3.1: n^2 freedoms)."""
+    X = np.eye(6)
+    if kind == "reference point":
+        X[:3, 3:] = -pin.skew(rng.standard_normal(3))
+    elif kind == "rotation":
+        R = pin.exp3(rng.standard_normal(3))
+        X[:3, :3] = X[3:, 3:] = R.T
+    elif kind == "length unit":
+        X[:3, :3] *= 1000.0
+    else:
+        X = _mixing(rng, 6)
+    return X

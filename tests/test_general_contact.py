@@ -1,0 +1,360 @@
+"""Paper 000 on the generated C: contact geometry, contact dynamics (13)-(20) against the
+Pinocchio KKT plant, the decoupled controller (21)-(25), the force loop of Fig. 5, and the
+closed-loop rod task of Fig. 1 (fixed and moving environment, filtering and Lambda ablations,
+reciprocity monitor of Figs. 6-7)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.contact import force_transform, motion_transform
+from hybridgen.derive.models import load_urdf
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import StatusError, load
+from hybridgen.runtime.contact_demos import PANDA_READY, rod_scenario
+from hybridgen.runtime.contact_plant import ContactPlant, PlantState, TranslatingEnvironment, Vertex
+
+from conftest import record_error
+from reference import (
+    PANDA_FINGERS,
+    random_configuration,
+    random_contact,
+    random_spd,
+    random_spsd,
+    rel_err,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+CONTACT_TASKS = ["panda_rod", "panda_plane", "ur5_cone_groove", "panda_push"]
+MOVING = TranslatingEnvironment(2.0, 400.0, 5.0, [1.0, 0.0, 0.3],
+                                force=lambda t: 10.0 * np.sin(6.0 * t))
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CONTACT_TASKS}
+
+
+@pytest.fixture(scope="module")
+def modules():
+    return {name: load(ROOT / "generated" / name) for name in CONTACT_TASKS}
+
+
+def _near_ready(rng: np.random.Generator, robot) -> np.ndarray:
+    if robot.nq == 7:
+        return PANDA_READY + 0.3 * rng.standard_normal(7)
+    return random_configuration(robot, rng)
+
+
+def _regular_configuration(robot, rng: np.random.Generator) -> np.ndarray:
+    """A random q at which J's smallest singular value is at least 0.05 (away from the arm's
+    singularities, where Lambda_0 is ill-conditioned and every error scales with cond)."""
+    data = robot.model.createData()
+    while True:
+        q = random_configuration(robot, rng)
+        J = pin.computeFrameJacobian(robot.model, data, q, robot.frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        if np.linalg.svd(J, compute_uv=False)[-1] > 0.05:
+            return q
+
+
+def _frame(robot, q):
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.frame_id]
+
+
+# --- contact geometry --------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", CONTACT_TASKS)
+def test_contact_geometry_against_pinocchio(name, tasks, modules):
+    """N(q), T(q) from the task's constants (numpy transforms / Pinocchio frames), N^T T = 0,
+    and Tdot_beta: N^T Tdot_beta = -Ndot^T theta with Ndot by central differences."""
+    task, module = tasks[name], modules[name]
+    spec, robot = task.contact, task.robot
+    rng = np.random.default_rng(7)
+    worst_n = worst_b = 0.0
+    for _ in range(30):
+        q, v = _near_ready(rng, robot), rng.standard_normal(robot.nv)
+        v_e = rng.standard_normal(6)
+        out = module["contact"](q=q, qd=v, v_e=v_e)
+        N, T = out["N"].reshape(6, -1), out["T"].reshape(6, -1)
+        oMf = _frame(robot, q)
+        R, o = oMf.rotation, oMf.translation
+        if spec.kind == "vertices":
+            ref = np.column_stack([np.concatenate([n, np.cross(R @ p, n)])
+                                   for p, n in zip(spec.positions, spec.normals, strict=True)])
+            worst_n = max(worst_n, rel_err(N, ref))
+        elif spec.kind == "normals" and spec.frame == "operational":
+            worst_n = max(worst_n, rel_err(N, force_transform(R.T, np.zeros(3)) @ spec.vectors))
+        elif spec.kind == "normals":
+            worst_n = max(worst_n, rel_err(N, force_transform(np.eye(3), o) @ spec.vectors))
+        else:  # tangents in world coordinates
+            worst_n = max(worst_n, rel_err(T, motion_transform(np.eye(3), o) @ spec.vectors))
+        assert np.abs(N.T @ T).max() < 1e-13
+        theta = out["theta"]
+        J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        assert rel_err(theta, J @ v - v_e) < 1e-13
+        eps = 1e-6
+        Np = module["contact"](q=pin.integrate(robot.model, q, eps * v), qd=v, v_e=v_e)["N"]
+        Nm = module["contact"](q=pin.integrate(robot.model, q, -eps * v), qd=v, v_e=v_e)["N"]
+        Ndot = (Np - Nm).reshape(6, -1) / (2 * eps)
+        worst_b = max(worst_b, rel_err(-N.T @ out["Tdot_beta"], Ndot.T @ theta))
+    record_error(name, "N(q), T(q)", worst_n, 30)
+    record_error(name, "Tdot_beta (finite diff.)", worst_b, 30)
+    assert worst_n < 1e-13 and worst_b < 1e-7
+
+
+# --- contact dynamics against the plant -------------------------------------------------------
+
+
+@pytest.mark.parametrize("environment", [None, MOVING], ids=["fixed", "moving"])
+def test_contact_dynamics_match_the_kkt_plant(environment, tasks, modules):
+    """(17)-(20) from the derived Lambda_0, mu_0 + p_0 and N equal the constrained dynamics the
+    plant solves from Pinocchio's M, h and vertex Jacobians, for tau = J^T f."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    spec, robot = task.contact, task.robot
+    vertices = [Vertex(p, n) for p, n in zip(spec.positions, spec.normals, strict=True)]
+    rng = np.random.default_rng(8)
+    worst = {"alpha": 0.0, "f_c": 0.0, "theta_dot_prime": 0.0, "(19) = T beta_dot": 0.0}
+    for _ in range(40):
+        state = PlantState(PANDA_READY + 0.2 * rng.standard_normal(7), rng.standard_normal(7),
+                           0.01 * rng.standard_normal(), rng.standard_normal())
+        plant = ContactPlant(robot.model, robot.frame, vertices, state, environment)
+        env = environment
+        v_e = env.v_e(state.sd) if env else np.zeros(6)
+        Phi_e = env.Phi_e() if env else np.zeros((6, 6))
+        b_e = env.b_e(0.0, state.s, state.sd) if env else np.zeros(6)
+        c = module["contact"](q=state.q, qd=state.v, v_e=v_e)
+        f = 20.0 * rng.standard_normal(6)
+        J = module["dynamics"](q=state.q, qd=state.v)["J"]
+        dyn = plant.solve(0.0, state, J.T @ f, stabilize=False)
+        cd = module["contact_dynamics"](q=state.q, qd=state.v, f=f, N=c["N"], T=c["T"],
+                                        Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e, b_e=b_e)
+        a_e = env.w * dyn.sdd if env else np.zeros(6)
+        worst["alpha"] = max(worst["alpha"], rel_err(cd["alpha"], dyn.alpha))
+        worst["f_c"] = max(worst["f_c"], rel_err(cd["f_c"], dyn.f_c))
+        worst["theta_dot_prime"] = max(worst["theta_dot_prime"], rel_err(
+            cd["theta_dot_prime"], dyn.frame_acceleration - a_e - c["Tdot_beta"]))
+        worst["(19) = T beta_dot"] = max(worst["(19) = T beta_dot"], rel_err(
+            cd["theta_dot_prime"], c["T"] @ cd["beta_dot"]))
+    label = "moving" if environment else "fixed"
+    for key, err in worst.items():
+        record_error("panda_rod", f"{key} vs plant ({label})", err, 40)
+        assert err < 1e-9, key
+
+
+@pytest.mark.parametrize("r", [1, 2, 3, 4, 5])
+def test_contact_dynamics_solve_the_model_for_every_rank(r, rank_modules):
+    """For random N of rank r and random SPSD Phi_e of every rank 0..6, the outputs satisfy
+    (13)-(16): Lambda_0 (thetadot' + a_e + Tdot_beta) + mu_p + f_c = f with a_e = Phi_e f_c +
+    b_e, thetadot' = T betadot (15), f_c = N alpha (16); Lambda_0, mu_p against Pinocchio."""
+    task, module = rank_modules[r]
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(500 + r)
+    worst = worst_pin = 0.0
+    for rank_e in range(7):
+        for _ in range(6):
+            q, v = _regular_configuration(robot, rng), rng.standard_normal(6)
+            N, T = random_contact(rng, r)
+            Phi_e, b_e = 0.1 * random_spsd(rng, rank_e), rng.standard_normal(6)
+            f, Tdb = 10 * rng.standard_normal(6), rng.standard_normal(6)
+            cd = module["contact_dynamics"](q=q, qd=v, f=f, N=N, T=T, Tdot_beta=Tdb,
+                                            Phi_e=Phi_e, b_e=b_e)
+            L0, mu_p = cd["Lambda_0"], cd["mu_p"]
+            f_c, tdp = cd["f_c"], cd["theta_dot_prime"]
+            a_e = Phi_e @ f_c + b_e
+            residual = L0 @ (tdp + a_e + Tdb) + mu_p + f_c - f
+            worst = max(worst, rel_err(residual, np.zeros(6)) / np.linalg.norm(f),
+                        rel_err(tdp, T @ cd["beta_dot"]), rel_err(f_c, N @ cd["alpha"]),
+                        float(np.abs(N.T @ tdp).max()) / max(1.0, float(np.linalg.norm(tdp))))
+            pin.computeAllTerms(model, data, q, v)
+            J = pin.getFrameJacobian(model, data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            L_ref = np.linalg.inv(J @ np.linalg.solve(data.M, J.T))
+            pin.forwardKinematics(model, data, q, v, np.zeros(6))
+            a0 = pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
+                                                   pin.LOCAL_WORLD_ALIGNED).vector
+            mu_ref = L_ref @ (J @ np.linalg.solve(data.M, data.nle) - a0)
+            worst_pin = max(worst_pin, rel_err(L0, L_ref), rel_err(mu_p, mu_ref))
+    record_error(f"ur5 r={r}", "(13)-(20) residual", worst, 42)
+    record_error(f"ur5 r={r}", "Lambda_0, mu_p vs Pinocchio", worst_pin, 42)
+    assert worst < 1e-10 and worst_pin < 1e-12
+
+
+@pytest.mark.parametrize("r", [1, 2, 3, 4, 5])
+def test_decoupled_control_gives_24_and_25_for_any_environment(r, rank_modules):
+    """Eq. (21) on the generated C, substituted into the generated (17)-(20): thetadot' =
+    Omega_m(B) thetadot'_u and f_c = Omega_f(A) f_cu, for random N, A, B, Phi_e (every rank)."""
+    _, module = rank_modules[r]
+    rng = np.random.default_rng(600 + r)
+    worst = 0.0
+    for rank_e in range(7):
+        for _ in range(6):
+            q = _regular_configuration(rank_modules[r][0].robot, rng)
+            v = rng.standard_normal(6)
+            N, T = random_contact(rng, r)
+            A, B = random_spd(rng, cond=1e2), random_spd(rng, cond=1e2)
+            Phi_e, b_e = 0.1 * random_spsd(rng, rank_e), rng.standard_normal(6)
+            Tdb, tdu, fcu = (rng.standard_normal(6) for _ in range(3))
+            out = module["decoupled_control"](q=q, qd=v, N=N, T=T, Tdot_beta=Tdb, Phi_e=Phi_e,
+                                              b_e=b_e, A=A, B=B, theta_dot_u=tdu, f_cu=fcu,
+                                              tau_0=np.zeros(6))
+            cd = module["contact_dynamics"](q=q, qd=v, f=out["f"], N=N, T=T, Tdot_beta=Tdb,
+                                            Phi_e=Phi_e, b_e=b_e)
+            proj = module["projections"](N=N, T=T, A=A, B=B)
+            worst = max(worst, rel_err(cd["theta_dot_prime"], proj["Omega_m"] @ tdu),
+                        rel_err(cd["f_c"], proj["Omega_f"] @ fcu),
+                        rel_err(out["theta_dot_comm"], proj["Omega_m"] @ tdu),
+                        rel_err(out["f_ccomm"], proj["Omega_f"] @ fcu))
+    record_error(f"ur5 r={r}", "decoupling (24), (25)", worst, 42)
+    assert worst < 1e-10
+
+
+def test_null_space_torque_does_not_move_the_frame(tasks, modules):
+    """For the redundant Panda, tau_0 changes tau but not the frame's acceleration (Pinocchio
+    ABA), and with a zero tau_0 nothing is added."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
+        args = dict(q=q, qd=v, N=np.eye(6)[:, :2], T=np.eye(6)[:, 2:], Tdot_beta=np.zeros(6),
+                    Phi_e=np.zeros((6, 6)), b_e=np.zeros(6), A=np.eye(6), B=np.eye(6),
+                    theta_dot_u=rng.standard_normal(6), f_cu=rng.standard_normal(6))
+        tau_a = module["decoupled_control"](**args, tau_0=np.zeros(7))["tau"]
+        tau_b = module["decoupled_control"](**args, tau_0=10 * rng.standard_normal(7))["tau"]
+        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        accel = [J @ pin.aba(model, data, q, v, tau) for tau in (tau_a, tau_b)]
+        assert np.linalg.norm(tau_b - tau_a) > 1e-3
+        assert rel_err(accel[1], accel[0]) < 1e-10
+
+
+def test_singular_arm_configuration_gives_status_singular(rank_modules):
+    """UR5 with the wrist aligned (q5 = 0): J loses rank, Lambda_0 does not exist."""
+    _, module = rank_modules[2]
+    q = np.array([0.3, -1.0, 1.2, 0.4, 0.0, 0.7])
+    N, T = random_contact(np.random.default_rng(0), 2)
+    with pytest.raises(StatusError) as err:
+        module["decoupled_control"](q=q, qd=np.zeros(6), N=N, T=T, Tdot_beta=np.zeros(6),
+                                    Phi_e=np.zeros((6, 6)), b_e=np.zeros(6), A=np.eye(6),
+                                    B=np.eye(6), theta_dot_u=np.zeros(6), f_cu=np.zeros(6),
+                                    tau_0=np.zeros(6))
+    assert err.value.status == -5
+
+
+# --- Fig. 5 force loop ---------------------------------------------------------------------------
+
+
+def test_force_loop_alpha_meas_is_the_same_for_every_generalized_inverse(tasks, modules):
+    module = modules["panda_rod"]
+    rng = np.random.default_rng(10)
+    for _ in range(30):
+        N, _ = random_contact(rng, 2)
+        L0o = random_spd(rng, cond=1e2)
+        f = rng.standard_normal(6)
+        alpha_d, z = rng.standard_normal(2), rng.standard_normal(2)
+        k_p, k_i, dt = np.array([0.2, 0.3]), np.array([5.0, 4.0]), np.array([1e-3])
+        out = module["force_loop"](f_meas=f, theta=rng.standard_normal(6), N=N, Lambda_0o=L0o,
+                                   alpha_d=alpha_d, z=z, k_p=k_p, k_i=k_i, dt=dt)
+        Linv = np.linalg.inv(L0o)
+        Omega_f = N @ np.linalg.solve(N.T @ Linv @ N, N.T @ Linv)
+        W = random_spd(rng)
+        for G in (np.linalg.pinv(N), np.linalg.solve(N.T @ W @ N, N.T @ W)):
+            assert rel_err(out["alpha_meas"], G @ Omega_f @ f) < 1e-10
+        e = alpha_d - out["alpha_meas"]
+        assert rel_err(out["z_next"], z + dt * e) < 1e-14
+        assert rel_err(out["f_cu"], N @ (alpha_d + k_p * e + k_i * out["z_next"])) < 1e-12
+
+
+# --- closed loop: the rod of Fig. 1 --------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rod_runs(tasks, modules):
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    return {
+        "fixed": rod_scenario(module, task, duration=1.5),
+        "moving": rod_scenario(module, task, MOVING, duration=1.5),
+    }
+
+
+@pytest.mark.parametrize("label", ["fixed", "moving"])
+def test_rod_closed_loop_is_decoupled_at_every_step(label, rod_runs):
+    log = rod_runs[label]
+    record_error("panda_rod", f"closed loop (24) residual ({label})",
+                 float(log["motion_residual"].max()), len(log["t"]))
+    record_error("panda_rod", f"closed loop (25) residual ({label})",
+                 float(log["force_residual"].max()), len(log["t"]))
+    assert log["motion_residual"].max() < 1e-8
+    assert log["force_residual"].max() < 1e-8
+    late = log["t"] > 0.5
+    assert log["pose_error"][late].max() < 2e-4  # m, after the initial transient
+    assert log["orientation_error"][late].max() < 1e-3  # rad
+    force_error = np.abs(log["alpha"] - log["alpha_d"])[late].max()
+    assert force_error < (0.05 if label == "fixed" else 0.2)  # N, one-sample sensor delay
+    assert log["gap"].max() < 1e-9  # the plant keeps the contacts
+
+
+def test_reciprocity_power_is_zero_while_contact_holds(rod_runs):
+    """Figs. 6-7: theta^T Omega_f(Lambda_0o) f_meas stays at round-off while theta^T f_meas
+    carries the object's inertial power; with a moving environment the end-effector velocity
+    (not the relative one) gives a non-zero projected power (docs/errata.md)."""
+    for label, log in rod_runs.items():
+        raw = np.abs(log["power"]).max()
+        projected = np.abs(log["power_projected"]).max()
+        assert projected < 1e-6 * max(raw, 1.0), label
+        assert raw > 1e-3
+    moving = rod_runs["moving"]
+    assert np.abs(moving["power_end_effector"]).max() > 1e3 * np.abs(
+        moving["power_projected"]).max()
+
+
+def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules):
+    log = rod_scenario(modules["panda_rod"], tasks["panda_rod"], duration=1.2,
+                       release_time=1.0)
+    before, after = log["t"] < 1.0, log["t"] > 1.02
+    assert np.abs(log["power_projected"][before]).max() < 1e-6
+    assert np.abs(log["power_projected"][after]).max() > 1e-2
+    assert np.abs(log["separation"][after]).max() > 1e-4  # the rod left the second face
+
+
+def test_rod_decoupling_fails_without_filtering(tasks, modules):
+    """A target 2 mm inside the first face, filters with A = B = 1: the filtered controller
+    still gives (24), (25) to round-off; applying (21) to the unfiltered commands lets the
+    motion controller push on the face (f_c leaves Omega_f(A) f_cu) and the motion follow
+    Omega_m(Lambda_rel^-1), not Omega_m(B) (Eq. 22)."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    offset = tuple(-0.002 * task.contact.normals[0])
+    good = rod_scenario(module, task, duration=0.3, target_offset=offset, unit_metrics=True)
+    bad = rod_scenario(module, task, duration=0.3, filtered=False, target_offset=offset,
+                       unit_metrics=True)
+    assert good["force_residual"].max() < 1e-8 and good["motion_residual"].max() < 1e-8
+    assert bad["force_residual"].max() > 1e-2
+    assert bad["motion_residual"].max() > 1e-2
+    record_error("panda_rod", "unfiltered: (25) residual", float(bad["force_residual"].max()),
+                 len(bad["t"]))
+
+
+def test_rod_decoupling_fails_with_a_wrong_lambda(tasks, modules, tmp_path):
+    """The controller derived without the rod (0.4 kg) commands the wrong forces."""
+    task = tasks["panda_rod"]
+    from hybridgen.derive.models import example_robot_urdf
+
+    bare = load_urdf(example_robot_urdf("panda"), task.robot.frame, PANDA_FINGERS)
+    wrong = dataclasses.replace(task, name="panda_rod_bare", robot=bare,
+                                functions=("contact", "contact_dynamics", "decoupled_control",
+                                           "force_loop"))
+    module = load(generate(wrong, tmp_path / wrong.name))
+    log = rod_scenario(modules["panda_rod"], task, duration=0.3, controller_module=module)
+    assert log["force_residual"].max() > 1e-3
+    assert log["motion_residual"].max() > 1e-3

@@ -1,0 +1,55 @@
+"""derive/linalg.py: Cholesky solves and the Householder complement, against numpy."""
+
+from __future__ import annotations
+
+import casadi as cs
+import numpy as np
+import pytest
+
+from hybridgen.derive.linalg import Cholesky, householder_complement
+
+from reference import random_spd, rel_err
+
+
+def _evaluate(build, *shapes):
+    syms = [cs.SX.sym(f"x{k}", *s) for k, s in enumerate(shapes)]
+    outs = build(*syms)
+    return cs.Function("f", syms, list(outs))
+
+
+@pytest.mark.parametrize("n", [1, 2, 6, 7])
+def test_cholesky_solve_inverse_and_pivot(n):
+    f = _evaluate(lambda A, B: (Cholesky(A).solve(B), Cholesky(A).inverse(),
+                                Cholesky(A).congruence_inverse(B), Cholesky(A).pivot_ratio),
+                  (n, n), (n, 3))
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        A, B = random_spd(rng, n, cond=1e6), rng.standard_normal((n, 3))
+        X, Ainv, G, ratio = (np.array(v) for v in f(A, B))
+        assert rel_err(A @ X, B) < 1e-9
+        assert rel_err(Ainv, np.linalg.inv(A)) < 1e-9
+        assert rel_err(G, B.T @ np.linalg.solve(A, B)) < 1e-9
+        assert 0 < ratio.item() <= 1
+
+
+def test_pivot_ratio_detects_singular_and_stays_finite():
+    f = _evaluate(lambda A: (Cholesky(A).inverse(), Cholesky(A).pivot_ratio), (3, 3))
+    A = np.array([[1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # rank 2
+    Ainv, ratio = (np.array(v) for v in f(A))
+    assert ratio.item() < 1e-12
+    assert np.all(np.isfinite(Ainv))
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 4, 5])
+def test_householder_complement_is_orthonormal_null_space(m):
+    f = _evaluate(lambda X: (householder_complement(X),), (6, m))
+    rng = np.random.default_rng(m)
+    cases = [rng.standard_normal((6, m)) for _ in range(30)]
+    cases.append(np.eye(6)[:, :m])            # pivots exactly 0 below, +1 on the diagonal
+    cases.append(-np.eye(6)[:, :m])           # negative pivots: the other reflector sign
+    cases.append(np.roll(np.eye(6), 3, axis=0)[:, :m])  # zero leading entries
+    for X in cases:
+        Q2 = np.array(f(X))
+        assert Q2.shape == (6, 6 - m)
+        assert np.abs(X.T @ Q2).max() < 1e-13 * np.linalg.norm(X)
+        assert np.abs(Q2.T @ Q2 - np.eye(6 - m)).max() < 1e-13

@@ -1,0 +1,173 @@
+"""Paper 004 on the generated C: the special basis, the contact force (12), and the control
+law (13) whose closed loop a1^r = u_m (14), f2^c + (Phi22^r)^-1 a2^r = u_f (15) does not
+depend on the environment; closed loop of the Panda pushing on an unknown plate."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
+from hybridgen.runtime.contact_demos import push_scenario
+from hybridgen.runtime.contact_plant import TranslatingEnvironment
+
+from conftest import record_error
+from reference import random_configuration, random_contact, random_spd, random_spsd, rel_err
+
+ROOT = Path(__file__).resolve().parents[1]
+RANKS = [1, 2, 3, 4, 5]
+
+
+def solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1):
+    """Eqs. (1)-(4) of 004 as one linear system, unknowns (a^r, a^e, alphadot, f^c): the
+    independent reference for (9)-(12)."""
+    k = S1.shape[1]
+    n = 18 + k
+    K, rhs = np.zeros((n, n)), np.zeros(n)
+    I = np.eye(6)
+    ar, ae, ad, fc = slice(0, 6), slice(6, 12), slice(12, 12 + k), slice(12 + k, 18 + k)
+    K[0:6, ar], K[0:6, fc], rhs[0:6] = I, Phi_r, Phi_r @ f_r + b_r          # (1)
+    K[6:12, ae], K[6:12, fc], rhs[6:12] = I, -Phi_e, b_e                      # (2)
+    K[12:18, ar], K[12:18, ae], K[12:18, ad], rhs[12:18] = I, -I, -S1, b_c    # (3)
+    K[18:, fc] = S1.T                                                         # (4)
+    x = np.linalg.solve(K, rhs)
+    return x[ar], x[fc]
+
+
+def _basis(module, S1, T2, Phi):
+    out = module["special_basis"](S1=S1, T2=T2, Phi_r=Phi)
+    return out["T1"].reshape(6, -1), out["S2"].reshape(6, -1)
+
+
+@pytest.mark.parametrize("d", RANKS)
+def test_special_basis_properties(d, rank_modules):
+    _, module = rank_modules[d]
+    rng = np.random.default_rng(700 + d)
+    worst = 0.0
+    for _ in range(50):
+        T2, S1 = random_contact(rng, d)  # T2 = (S^c)^perp: constraint directions
+        Phi = random_spd(rng)
+        T1, S2 = _basis(module, S1, T2, Phi)
+        X = np.hstack([S1, S2]).T @ np.hstack([T1, T2])
+        blocks = np.hstack([T1, T2]).T @ Phi @ np.hstack([T1, T2])  # (5): block diagonal
+        k = 6 - d
+        worst = max(worst, float(np.abs(X - np.eye(6)).max()),
+                    float(np.abs(blocks[:k, k:]).max()) / np.linalg.norm(blocks),
+                    rel_err(T1, np.linalg.solve(Phi, S1) @ np.linalg.inv(
+                        S1.T @ np.linalg.solve(Phi, S1))),
+                    rel_err(S2, Phi @ T2 @ np.linalg.inv(T2.T @ Phi @ T2)))
+        assert np.abs(S1.T @ T2).max() < 1e-12  # (8): f1^c = S1^T f^c = 0 for f^c in T2
+    record_error(f"ur5 d={d}", "special basis", worst, 50)
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("d", RANKS)
+def test_contact_force_12_matches_the_full_solve(d, rank_modules):
+    _, module = rank_modules[d]
+    rng = np.random.default_rng(800 + d)
+    worst = 0.0
+    for rank_e in range(7):
+        for _ in range(8):
+            T2, S1 = random_contact(rng, d)
+            Phi_r, Phi_e = random_spd(rng, cond=1e2), random_spsd(rng, rank_e)
+            b_r, f_r, b_e, b_c = (rng.standard_normal(6) for _ in range(4))
+            out = module["unknown_env_contact"](S1=S1, T2=T2, Phi_r=Phi_r, b_r=b_r, f_r=f_r,
+                                                Phi_e=Phi_e, b_e=b_e, b_c=b_c)
+            a_r, f_c = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+            worst = max(worst, rel_err(out["a_r"], a_r), rel_err(out["f_c"], f_c))
+    record_error(f"ur5 d={d}", "(9), (10), (12) vs full solve", worst, 56)
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("d", RANKS)
+def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
+    """Same q, qd, u_m, u_f; random Phi^e of every rank and random b^e, b^c: a1^r = u_m and
+    f2^c + (Phi22^r)^-1 a2^r = u_f to 1e-9, while f2^c and a2^r themselves change."""
+    task, module = rank_modules[d]
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(900 + d)
+    worst = worst_pin = 0.0
+    for _ in range(6):
+        q, v = random_configuration(robot, rng), rng.standard_normal(6)
+        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        if np.linalg.svd(J, compute_uv=False)[-1] < 0.05:
+            continue
+        T2, S1 = random_contact(rng, d)
+        u_m, u_f = rng.standard_normal(6 - d), rng.standard_normal(d)
+        out = module["unknown_env_control"](q=q, qd=v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
+                                            tau_0=np.zeros(6))
+        Phi_r, b_r, f_r = out["Phi_r"], out["b_r"], out["f_r"]
+        T1, S2 = out["T1"].reshape(6, -1), out["S2"].reshape(6, -1)
+        Phi22 = np.reshape(out["Phi_22_r"], (d, d))
+        # Phi^r, b^r against Pinocchio: J M^-1 J^T and the frame acceleration at tau = 0
+        pin.computeAllTerms(model, data, q, v)
+        a_free = J @ pin.aba(model, data, q, v, np.zeros(6))
+        pin.forwardKinematics(model, data, q, v, np.zeros(6))
+        a_free += pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
+                                                    pin.LOCAL_WORLD_ALIGNED).vector
+        worst_pin = max(worst_pin, rel_err(Phi_r, J @ np.linalg.solve(data.M, J.T)),
+                        rel_err(b_r, a_free))
+        # the special-basis form of (13)
+        Phi11 = T1.T @ Phi_r @ T1
+        worst = max(worst, rel_err(S1.T @ f_r, np.linalg.solve(Phi11, u_m - T1.T @ b_r)),
+                    rel_err(S2.T @ f_r, u_f - np.linalg.solve(Phi22, T2.T @ b_r)))
+        seen = []
+        for rank_e in range(7):
+            Phi_e = 0.1 * random_spsd(rng, rank_e)
+            b_e, b_c = rng.standard_normal(6), rng.standard_normal(6)
+            a_r, f_c = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+            a1, a2, f2 = T1.T @ a_r, T2.T @ a_r, S2.T @ f_c
+            # relative to the largest term that cancels: the bias b^r (gravity) is ~1e2 x u
+            scale_m = max(np.linalg.norm(u_m), np.linalg.norm(T1.T @ b_r))
+            scale_f = max(np.linalg.norm(u_f), np.linalg.norm(np.linalg.solve(Phi22, T2.T @ b_r)))
+            worst = max(worst, np.linalg.norm(a1 - u_m) / scale_m,
+                        np.linalg.norm(f2 + np.linalg.solve(Phi22, a2) - u_f) / scale_f)
+            seen.append(f2)
+        assert np.ptp(np.array(seen), axis=0).max() > 1e-3  # the contact force does change
+    record_error(f"ur5 d={d}", "(14), (15) for every Phi_e", worst, 42)
+    record_error(f"ur5 d={d}", "Phi_r, b_r vs Pinocchio", worst_pin, 6)
+    assert worst < 1e-9 and worst_pin < 1e-9
+
+
+# --- closed loop: the Panda pushes on a plate it does not model -------------------------------
+
+
+PLATES = {
+    "light soft plate": TranslatingEnvironment(1.0, 2000.0, 60.0, [0.0, 0.0, -1.0]),
+    "heavy stiff shaken plate": TranslatingEnvironment(
+        5.0, 20000.0, 300.0, [0.0, 0.0, -1.0], force=lambda t: 20.0 * np.sin(8.0 * t)),
+}
+
+
+@pytest.fixture(scope="module")
+def push_runs():
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    module = load(ROOT / "generated" / "panda_push")
+    return {name: push_scenario(module, task, env) for name, env in PLATES.items()}
+
+
+def test_push_closed_loop_obeys_14_and_15_at_every_step(push_runs):
+    for name, log in push_runs.items():
+        record_error("panda_push", f"(14) residual ({name})", float(log["motion_residual"].max()),
+                     len(log["t"]))
+        record_error("panda_push", f"(15) residual ({name})", float(log["force_residual"].max()),
+                     len(log["t"]))
+        assert log["motion_residual"].max() < 1e-9, name
+        assert log["force_residual"].max() < 1e-9, name
+
+
+def test_push_motion_channel_is_unaffected_by_the_plate(push_runs):
+    """The motion channel (error in S1 coordinates, T1^T e) decays the same way on both plates
+    and ends near zero, although the plates move differently; the force reaches its target."""
+    logs = list(push_runs.values())
+    late = logs[0]["t"] > 0.6
+    for log in logs:
+        assert log["motion_channel_error"][late].max() < 2e-4
+        assert np.abs(log["alpha"][late] - 15.0).max() < 1.5  # N, outer integral loop
+    assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 1e-3  # the plates do move differently
+    assert np.abs(logs[0]["motion_channel_error"] - logs[1]["motion_channel_error"]).max() < 3e-3
