@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -52,7 +54,9 @@ def _pose_error(p_d: np.ndarray, R_d: np.ndarray, oMf: np.ndarray) -> np.ndarray
 
 
 def _relative(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(b)), 1e-300)
+    """|a - b| / max(|a|, |b|): the relative residual, 1 where one of them is zero."""
+    return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(a)),
+                                              float(np.linalg.norm(b)), 1e-300)
 
 
 def rod_scenario(
@@ -68,11 +72,15 @@ def rod_scenario(
     kd: float = 40.0,
     target_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
     unit_metrics: bool = False,
+    monitor_threshold: float = 1e-3,
 ) -> Log:
     """Run 000's Fig. 1 task; returns the log.
 
     The filters use A = Lambda_0 and B = Lambda_0^-1 (N' = Lambda_0 T, T' = Lambda_0^-1 N), or
-    A = B = 1 with ``unit_metrics`` (any SPD pair gives (24), (25)).
+    A = B = 1 with ``unit_metrics`` (any SPD pair gives (24), (25)). The reciprocity monitor
+    (Figs. 6-7) supervises the contacts: once |theta^T Omega_f(Lambda_0o) f_meas| exceeds
+    ``monitor_threshold`` (W) a contact is taken as lost and the force commands are dropped
+    (f_cu = 0), which keeps the arm from pushing into empty space.
     ``target_offset`` (m, world) shifts the desired position, e.g. into a face, as a wrong
     estimate of the environment's geometry would: the motion command then has components
     along N, which the filter Omega_m(B) must remove.
@@ -111,10 +119,11 @@ def rod_scenario(
     log = Log()
     z = np.zeros(contact.rank)
     last: dict[str, Dynamics] = {}
+    tripped = False
     zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
 
     def controller(t: float, x: PlantState) -> np.ndarray:
-        nonlocal z
+        nonlocal z, tripped
         env = environment
         v_e = env.v_e(x.sd) if env else zeros6
         Phi_e = env.Phi_e() if env else zeros66
@@ -137,15 +146,16 @@ def rod_scenario(
                                 alpha_d=alpha_d, z=z, k_p=np.full(2, 0.2),
                                 k_i=np.full(2, 5.0), dt=np.array([dt]))
         z = fl["z_next"]
+        tripped = tripped or abs(fl["power_projected"].item()) > monitor_threshold
+        f_cu = np.zeros(6) if tripped else fl["f_cu"]
         out = ctrl["decoupled_control"](
             q=x.q, qd=x.v, N=c["N"], T=c["T"], Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e,
             b_e=b_e, A=np.eye(6) if unit_metrics else L0,
             B=np.eye(6) if unit_metrics else np.linalg.inv(L0), theta_dot_u=theta_dot_u,
-            f_cu=fl["f_cu"],
+            f_cu=f_cu,
             tau_0=-5.0 * x.v)
         tau = out["tau"]
         if not filtered:
-            f_cu = fl["f_cu"]
             f = (L0 @ (theta_dot_u + Phi_e @ f_cu + c["Tdot_beta"] + b_e) + f_cu + cd["mu_p"])
             tau = module["dynamics"](q=x.q, qd=x.v)["J"].T @ f
         dyn = plant.solve(t, x, tau, stabilize=False)
@@ -159,7 +169,7 @@ def rod_scenario(
                 power=fl["power"].item(), power_projected=fl["power_projected"].item(),
                 power_end_effector=float((c["theta"] + v_e) @ (c["N"] @ fl["alpha_meas"])),
                 gap=np.abs(plant.gaps(t, x)).max() if plant.active(t) else 0.0,
-                separation=plant.separation(x, 1), s=x.s)
+                separation=plant.separation(x, 1), s=x.s, contact_lost=tripped)
         return tau
 
     simulate(plant, controller, state0, dt, duration)
@@ -238,4 +248,78 @@ def push_scenario(
     return log
 
 
-__all__ = ["Log", "PANDA_READY", "push_scenario", "rod_scenario"]
+
+
+def plot_rod(logs: dict[str, Log], path: str | Path, title: str) -> Path:
+    """Contact forces (alpha vs alpha_d), motion tracking, decoupling residuals and the powers
+    of Figs. 6-7, one column per run."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, len(logs), figsize=(5 * len(logs), 10), sharex="col",
+                             squeeze=False)
+    for col, (label, log) in enumerate(logs.items()):
+        t = log["t"]
+        ax = axes[0, col]
+        ax.plot(t, log["alpha"], lw=1.5)
+        ax.plot(t, log["alpha_d"], "k--", lw=1)
+        ax.set_ylabel("α [N]: contact 1, 2 (-- α_d)")
+        ax.set_title(f"{title}: {label}")
+        ax = axes[1, col]
+        ax.semilogy(t, log["pose_error"] + 1e-12, label="position [m]")
+        ax.semilogy(t, log["orientation_error"] + 1e-12, label="orientation [rad]")
+        ax.set_ylabel("tracking error")
+        ax.legend(loc="upper right")
+        ax = axes[2, col]
+        ax.semilogy(t, log["motion_residual"] + 1e-17, label="|θ̇' − Ω_m θ̇'_u| / |.|  (24)")
+        ax.semilogy(t, log["force_residual"] + 1e-17, label="|f_c − Ω_f f_cu| / |.|  (25)")
+        ax.set_ylabel("decoupling residual")
+        ax.legend(loc="upper right")
+        ax = axes[3, col]
+        ax.plot(t, log["power"], lw=1, label="θᵀ f_meas")
+        ax.plot(t, log["power_projected"], lw=1.5, label="θᵀ Ω_f(Λ_0o) f_meas")
+        ax.set_ylabel("power [W]")
+        ax.set_xlabel("t [s]")
+        ax.legend(loc="upper right")
+    return _save(fig, path)
+
+
+def plot_push(logs: dict[str, Log], path: str | Path, title: str) -> Path:
+    """004: contact force, plate motion and the motion channel on plates of different
+    dynamics."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    for label, log in logs.items():
+        t = log["t"]
+        axes[0].plot(t, log["alpha"], lw=1.2, label=label)
+        axes[1].plot(t, 1e3 * log["s"], lw=1.2, label=label)
+        axes[2].semilogy(t, log["motion_channel_error"] + 1e-12, lw=1.2, label=label)
+    axes[0].axhline(15.0, color="k", ls="--", lw=1)
+    axes[0].set_ylabel("contact force α [N] (-- target)")
+    axes[0].set_title(title)
+    axes[1].set_ylabel("plate displacement s [mm]")
+    axes[2].set_ylabel("motion channel |T1ᵀ e|")
+    axes[2].set_xlabel("t [s]")
+    for ax in axes:
+        ax.legend(loc="upper right")
+    return _save(fig, path)
+
+
+def _save(fig: Any, path: str | Path) -> Path:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+__all__ = ["Log", "PANDA_READY", "plot_push", "plot_rod", "push_scenario", "rod_scenario"]

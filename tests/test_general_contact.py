@@ -320,12 +320,18 @@ def test_reciprocity_power_is_zero_while_contact_holds(rod_runs):
 
 
 def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules):
-    log = rod_scenario(modules["panda_rod"], tasks["panda_rod"], duration=1.2,
+    """The second face is withdrawn at 1 s: the projected power leaves round-off within a few
+    samples, the monitor trips and the force commands are dropped; the arm stays bounded."""
+    log = rod_scenario(modules["panda_rod"], tasks["panda_rod"], duration=1.5,
                        release_time=1.0)
-    before, after = log["t"] < 1.0, log["t"] > 1.02
-    assert np.abs(log["power_projected"][before]).max() < 1e-6
-    assert np.abs(log["power_projected"][after]).max() > 1e-2
-    assert np.abs(log["separation"][after]).max() > 1e-4  # the rod left the second face
+    t, power = log["t"], np.abs(log["power_projected"])
+    before = t < 1.0
+    assert power[before].max() < 1e-6 and not log["contact_lost"][before].any()
+    trip = t[np.argmax(log["contact_lost"])]
+    assert 1.0 <= trip < 1.02  # the RK4 step ending at 1 s already sees the face gone
+    assert power[(t >= 1.0) & (t < 1.02)].max() > 1e-3
+    assert np.abs(log["separation"][t > 1.1]).max() > 1e-4  # the rod left the second face
+    assert log["pose_error"].max() < 0.05
 
 
 def test_rod_decoupling_fails_without_filtering(tasks, modules):

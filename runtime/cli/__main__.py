@@ -71,7 +71,50 @@ def _demo(args: argparse.Namespace) -> int:
         checkpoints += (f"; residual {np.abs(demo.error[-1]).max():.1e} rad at {t[-1]:.1f} s "
                         "(zero-order hold, proportional to dt)")
         print(f"{name}: {checkpoints} -> {path}")
+    _contact_demos(root, Path(args.out))
     return 0
+
+
+def _contact_demos(root: Path, out: Path) -> None:
+    """Papers 000 (the rod of Fig. 1) and 004 (pushing on an unknown plate)."""
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.contact_demos import plot_push, plot_rod, push_scenario, rod_scenario
+    from hybridgen.runtime.contact_plant import TranslatingEnvironment
+
+    task = load_task(root / "tasks" / "panda_rod.toml")
+    module = load(root / "generated" / "panda_rod")
+    moving = TranslatingEnvironment(2.0, 400.0, 5.0, [1.0, 0.0, 0.3],
+                                    force=lambda t: 10.0 * np.sin(6.0 * t))
+    logs = {"fixed faces": rod_scenario(module, task, duration=2.0),
+            "moving fixture": rod_scenario(module, task, moving, duration=2.0),
+            "second face withdrawn at 1 s": rod_scenario(module, task, duration=1.25,
+                                                         release_time=1.0)}
+    path = plot_rod(logs, out / "panda_rod_000.png", "000 Fig. 1 rod")
+    for label, log in logs.items():
+        late = log["t"] > 0.5
+        held = log["t"] < 1.0 if "withdrawn" in label else log["t"] >= 0.0
+        print(f"panda_rod ({label}): residuals (24) {log['motion_residual'][held].max():.1e}, "
+              f"(25) {log['force_residual'][held].max():.1e}; position error after 0.5 s "
+              f"{log['pose_error'][late].max():.1e} m; |alpha - alpha_d| "
+              f"{np.abs(log['alpha'] - log['alpha_d'])[late & held].max():.2e} N; "
+              f"|projected power| {np.abs(log['power_projected'][held]).max():.1e} W "
+              f"(raw {np.abs(log['power'][held]).max():.1e} W)")
+    print(f"panda_rod -> {path}")
+    task = load_task(root / "tasks" / "panda_push.toml")
+    module = load(root / "generated" / "panda_push")
+    plates = {"light soft plate": TranslatingEnvironment(1.0, 2000.0, 60.0, [0.0, 0.0, -1.0]),
+              "heavy stiff shaken plate": TranslatingEnvironment(
+                  5.0, 20000.0, 300.0, [0.0, 0.0, -1.0], force=lambda t: 20.0 * np.sin(8.0 * t))}
+    logs = {label: push_scenario(module, task, env) for label, env in plates.items()}
+    path = plot_push(logs, out / "panda_push_004.png", "004: pushing on a plate of unknown dynamics")
+    for label, log in logs.items():
+        late = log["t"] > 0.6
+        print(f"panda_push ({label}): residuals (14) {log['motion_residual'].max():.1e}, "
+              f"(15) {log['force_residual'].max():.1e}; motion channel after 0.6 s "
+              f"{log['motion_channel_error'][late].max():.1e}; |alpha - 15 N| "
+              f"{np.abs(log['alpha'][late] - 15.0).max():.2f} N")
+    print(f"panda_push -> {path}")
 
 
 def main(argv: list[str] | None = None) -> int:
