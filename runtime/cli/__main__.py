@@ -107,7 +107,8 @@ def _contact_demos(root: Path, out: Path) -> None:
               "heavy stiff shaken plate": TranslatingEnvironment(
                   5.0, 20000.0, 300.0, [0.0, 0.0, -1.0], force=lambda t: 20.0 * np.sin(8.0 * t))}
     logs = {label: push_scenario(module, task, env) for label, env in plates.items()}
-    path = plot_push(logs, out / "panda_push_004.png", "004: pushing on a plate of unknown dynamics")
+    path = plot_push(logs, out / "panda_push_004.png",
+                     "004: pushing on a plate of unknown dynamics")
     for label, log in logs.items():
         late = log["t"] > 0.6
         print(f"panda_push ({label}): residuals (14) {log['motion_residual'].max():.1e}, "
