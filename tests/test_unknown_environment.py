@@ -35,7 +35,7 @@ def solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1):
     K[12:18, ar], K[12:18, ae], K[12:18, ad], rhs[12:18] = I, -I, -S1, b_c    # (3)
     K[18:, fc] = S1.T                                                         # (4)
     x = np.linalg.solve(K, rhs)
-    return x[ar], x[fc]
+    return x[ar], x[fc], x[ae]
 
 
 def _basis(module, S1, T2, Phi):
@@ -77,7 +77,7 @@ def test_contact_force_12_matches_the_full_solve(d, rank_modules):
             b_r, f_r, b_e, b_c = (rng.standard_normal(6) for _ in range(4))
             out = module["unknown_env_contact"](S1=S1, T2=T2, Phi_r=Phi_r, b_r=b_r, f_r=f_r,
                                                 Phi_e=Phi_e, b_e=b_e, b_c=b_c)
-            a_r, f_c = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+            a_r, f_c, _ = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
             worst = max(worst, rel_err(out["a_r"], a_r), rel_err(out["f_c"], f_c))
     record_error(f"ur5 d={d}", "(9), (10), (12) vs full solve", worst, 56)
     assert worst < 1e-9
@@ -120,7 +120,7 @@ def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
         for rank_e in range(7):
             Phi_e = 0.1 * random_spsd(rng, rank_e)
             b_e, b_c = rng.standard_normal(6), rng.standard_normal(6)
-            a_r, f_c = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+            a_r, f_c, _ = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
             a1, a2, f2 = T1.T @ a_r, T2.T @ a_r, S2.T @ f_c
             # relative to the largest term that cancels: the bias b^r (gravity) is ~1e2 x u
             scale_m = max(np.linalg.norm(u_m), np.linalg.norm(T1.T @ b_r))
@@ -132,6 +132,24 @@ def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
     record_error(f"ur5 d={d}", "(14), (15) for every Phi_e", worst, 42)
     record_error(f"ur5 d={d}", "Phi_r, b_r vs Pinocchio", worst_pin, 6)
     assert worst < 1e-9 and worst_pin < 1e-9
+
+
+@pytest.mark.parametrize("d", RANKS)
+def test_constraint_7_binds_only_the_second_block(d, rank_modules):
+    """Erratum (docs/errata.md): in the special basis S^c = S1 has coordinates [1; 0], so the
+    free alphadot enters a1^r - a1^e (not a1^r - a2^e) and the constraint that remains is
+    a2^r - a2^e = b2^c (7)."""
+    _, module = rank_modules[d]
+    rng = np.random.default_rng(1000 + d)
+    for _ in range(20):
+        T2, S1 = random_contact(rng, d)
+        Phi_r, Phi_e = random_spd(rng, cond=1e2), random_spsd(rng, rng.integers(0, 7))
+        b_r, f_r, b_e, b_c = (rng.standard_normal(6) for _ in range(4))
+        T1, _ = _basis(module, S1, T2, Phi_r)
+        coords = np.vstack([T1.T, T2.T]) @ S1  # S^c in the special basis
+        assert np.abs(coords - np.vstack([np.eye(6 - d), np.zeros((d, 6 - d))])).max() < 1e-10
+        a_r, _, a_e = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+        assert rel_err(T2.T @ (a_r - a_e), T2.T @ b_c) < 1e-10
 
 
 # --- closed loop: the Panda pushes on a plate it does not model -------------------------------
