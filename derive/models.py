@@ -124,13 +124,15 @@ def example_robot_urdf(name_or_path: str) -> Path:
 @dataclass(frozen=True)
 class Robot:
     """A numeric robot ready for derivation: Pinocchio model (locked joints removed), the
-    operational frame, and a digest of everything that defines it (``model_hash``)."""
+    operational frame, and a digest of everything that defines it (``model_hash``);
+    ``payload``: the held body already added to ``model`` (None if there is none)."""
 
     model: pin.Model
     frame: str
     frame_id: int
     joints: tuple[JointInfo, ...]
     model_hash: str
+    payload: Payload | None = None
 
     @property
     def nq(self) -> int:
@@ -222,7 +224,7 @@ def build_robot(
              .encode())
     if payload is not None:
         h.update(repr(payload).encode())
-    return Robot(model, frame, int(model.getFrameId(frame)), infos, h.hexdigest())
+    return Robot(model, frame, int(model.getFrameId(frame)), infos, h.hexdigest(), payload)
 
 
 def load_urdf(

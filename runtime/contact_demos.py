@@ -94,8 +94,9 @@ def rod_scenario(
     ctrl = controller_module or module
     contact = task.contact
     assert contact is not None and contact.positions is not None and contact.normals is not None
-    payload_mass = 0.4
-    payload = pin.Inertia(payload_mass, np.zeros(3), np.diag([0.00834, 0.00002, 0.00834]))
+    if task.robot.payload is None:
+        raise ValueError(f"task '{task.name}': the rod scenario needs [robot.payload] (the rod)")
+    payload = task.robot.payload.spatial_inertia()
     vertices = [Vertex(p, n, release_time if i == 1 else float("inf"))
                 for i, (p, n) in enumerate(zip(contact.positions, contact.normals, strict=True))]
     state0 = PlantState(PANDA_READY.copy(), np.zeros(7))

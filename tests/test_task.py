@@ -19,6 +19,8 @@ def test_shipped_tasks_load(path):
 
 
 GOOD_ROBOT = '[robot]\nexample_robot_data = "ur5"\nframe = "tool0"\n'
+PAYLOAD = ("[robot.payload]\nmass = 0.4\ncom = [0.0, 0.0, 0.0]\n"
+           "inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n")
 
 
 @pytest.mark.parametrize(
@@ -43,6 +45,21 @@ GOOD_ROBOT = '[robot]\nexample_robot_data = "ur5"\nframe = "tool0"\n'
         ('name = "x"\n[robot]\nurdf = "nowhere.urdf"\nframe = "t"\n', "URDF file not found"),
         ('name = "x"\n' + GOOD_ROBOT.replace("tool0", "flange"), "robot: no frame named"),
         ("name = \n", "not valid TOML"),
+        ('name = "x"\n' + GOOD_ROBOT + PAYLOAD.replace("0.4", "-1.0"),
+         "payload.mass must be positive"),
+        ('name = "x"\n' + GOOD_ROBOT + PAYLOAD.replace("0.0, 0.0]\ninertia", "0.0]\ninertia"),
+         "field 'robot.payload.com' must be a list of 3 numbers"),
+        ('name = "x"\n' + GOOD_ROBOT + PAYLOAD.replace("0.01, 0.01, 0.01", "0.01, 0.01, 0.1"),
+         "payload.inertia is not physical"),
+        ('name = "x"\n' + GOOD_ROBOT + PAYLOAD + "colour = 1\n",
+         "unknown field 'robot.payload.colour'"),
+        ('name = "x"\n' + GOOD_ROBOT + "[contact]\nrank = 7\n", "contact.rank"),
+        ('name = "x"\n' + GOOD_ROBOT + '[contact]\nnormals = [[1, 0, 0, 0, 0, 0]]\n'
+         'frame = "wrist_1_link"\n', "contact.frame"),
+        ('name = "x"\n' + GOOD_ROBOT + '[codegen]\nfunctions = ["dynamics", "force_loop"]\n',
+         "'force_loop' needs a [contact] table"),
+        ('name = "x"\n' + GOOD_ROBOT + '[contact]\nrank = 2\n[codegen]\n'
+         'functions = ["dynamics", "contact"]\n', "N is a run-time input"),
     ],
 )
 def test_task_errors_name_the_field(tmp_path, text, message):
@@ -69,3 +86,28 @@ def test_urdf_path_is_relative_to_the_task_file(tmp_path):
     task = load_task(path)
     assert task.robot.nv == 6 and task.robot_source == "urdf:robots/arm.urdf"
     assert task.functions == ("dynamics",)
+
+
+def test_payload_adds_the_held_body_to_the_model(tmp_path):
+    """[robot.payload] equals appending the same body to the frame's parent joint with
+    Pinocchio (the mass matrices agree at random configurations)."""
+    import numpy as np
+    import pinocchio as pin
+
+    path = tmp_path / "held.toml"
+    path.write_text('name = "held"\n' + GOOD_ROBOT + PAYLOAD.replace(
+        "com = [0.0, 0.0, 0.0]", "com = [0.0, 0.05, 0.1]"))
+    task = load_task(path)
+    plain = load_task(ROOT / "tasks" / "ur5.toml").robot
+    model = plain.model.copy()
+    frame = model.frames[plain.frame_id]
+    body = pin.Inertia(0.4, np.array([0.0, 0.05, 0.1]), 0.01 * np.eye(3))
+    model.appendBodyToJoint(frame.parentJoint, body, frame.placement)
+    data, data_ref = task.robot.model.createData(), model.createData()
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        q = rng.uniform(-3, 3, 6)
+        M = pin.crba(task.robot.model, data, q)
+        M_ref = pin.crba(model, data_ref, q)
+        assert np.allclose(M, M_ref, atol=1e-12)
+    assert task.robot.payload is not None and task.robot.model_hash != plain.model_hash
