@@ -37,6 +37,7 @@ import casadi as cs
 from .linalg import PIVOT_THRESHOLD
 from .ports import Port
 from .schemes import DERIVATIONS
+from .surfaces import describe
 from .task import Task
 
 STATUS_CODES = {
@@ -384,6 +385,8 @@ def generate(task: Task, out_dir: str | Path) -> Path:
             entry["frame"] = c.frame
             entry[c.kind] = [[float(x) for x in col] for col in c.vectors.T]
         header["contact"] = entry
+    if task.surface is not None:
+        header["surface"] = describe(task.surface)
     ctx = CodegenContext(task.name, banner, header)
     for d in derivations:
         ctx.add(d.build(task), d.ports, d.module)

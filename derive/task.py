@@ -21,6 +21,13 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     vertices = [{ position = [0, 0, 0.3], normal = [0, 0, 1] }]   # or normals / tangents / rank
     # frame = "world"                  # for normals/tangents: "world" or the operational frame
 
+    [surface]                          # optional: constraint surface of paper 001 (surfaces.py)
+    space = "pose"                     # X = [x; gamma] (6) or "position" (3); nv must equal it
+    parameters = ["x", "z", "roll", "pitch", "yaw"]
+    constants = { a = 0.3 }
+    phi = ["x", "a*x + 0.5", "z", "roll", "pitch", "yaw"]
+    domain = { x = [-0.2, 0.2] }       # optional, per parameter (default [-1, 1])
+
     [codegen]
     functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 
@@ -39,6 +46,7 @@ from typing import Any
 from .contact import ContactError, ContactSpec, parse_contact
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
 from .schemes import DERIVATIONS
+from .surfaces import SPACES, SurfaceError, SurfaceSpec, parse_surface
 
 
 class TaskError(ValueError):
@@ -46,7 +54,7 @@ class TaskError(ValueError):
 
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
-_TOP_KEYS = {"name", "description", "robot", "contact", "codegen"}
+_TOP_KEYS = {"name", "description", "robot", "contact", "surface", "codegen"}
 _ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload"}
 _PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
@@ -65,6 +73,7 @@ class Task:
     functions: tuple[str, ...]
     digest: str
     contact: ContactSpec | None = None
+    surface: SurfaceSpec | None = None
 
 
 def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
@@ -90,14 +99,22 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
-def check_functions(functions: list[str], what: str, contact: ContactSpec | None = None
-                    ) -> tuple[str, ...]:
+def check_functions(functions: list[str], what: str, contact: ContactSpec | None = None,
+                    surface: SurfaceSpec | None = None, nv: int = 0) -> tuple[str, ...]:
     """Function names known to the derivations, without repeats; those that need a contact
-    model need a ``[contact]`` table."""
+    model need a ``[contact]`` table, those of paper 001 a ``[surface]`` and nv = m."""
     for fn in functions:
         if fn not in DERIVATIONS:
             raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
         needs = DERIVATIONS[fn].needs_contact
+        if needs == "surface":
+            if surface is None:
+                raise TaskError(f"{what}: '{fn}' needs a [surface] table")
+            if nv != SPACES[surface.space]:
+                raise TaskError(f"{what}: '{fn}' needs a square J: the robot has nv = {nv} "
+                                f"joints, the surface's space '{surface.space}' has "
+                                f"m = {SPACES[surface.space]} (001 Sec. 2)")
+            continue
         if needs and contact is None:
             raise TaskError(f"{what}: '{fn}' needs a [contact] table")
         if needs == "geometry" and contact is not None and contact.kind == "runtime":
@@ -184,6 +201,13 @@ def load_task(path: str | Path) -> Task:
         except ContactError as exc:
             raise TaskError(f"{path}: {exc}") from exc
 
+    surface = None
+    if "surface" in data:
+        try:
+            surface = parse_surface(_get(data, "surface", dict, "", path))
+        except SurfaceError as exc:
+            raise TaskError(f"{path}: {exc}") from exc
+
     codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
     _check_keys(codegen, _CODEGEN_KEYS, "codegen.", path)
     functions = (
@@ -192,7 +216,7 @@ def load_task(path: str | Path) -> Task:
         else ["dynamics"]
     )
     functions_checked = check_functions(functions, f"{path}: field 'codegen.functions'",
-                                        contact)
+                                        contact, surface, robot.nv)
     return Task(
         name=name,
         description=description,
@@ -202,6 +226,7 @@ def load_task(path: str | Path) -> Task:
         functions=functions_checked,
         digest=hashlib.sha256(raw).hexdigest(),
         contact=contact,
+        surface=surface,
     )
 
 
