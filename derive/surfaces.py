@@ -8,8 +8,10 @@ the Cartesian robot of 001 Example 1). Configuration time (sympy):
 
 - J_r = dphi/du (m x r), checked to have full column rank r on sampled points of ``domain``;
 - B (m x (m - r)) with J_r^T B = 0 and unit columns: given in the task (``normals``, verified
-  symbolically) or sympy's null space of J_r^T, normalised; ``normals = "numeric"`` leaves B to
-  the generated code (Householder complement of J_r, ``linalg.householder_complement``);
+  symbolically) or sympy's null space of J_r^T, normalised; where that closed form is not
+  finite on the whole domain (sympy's pivots divide by, e.g., sin u), or with
+  ``normals = "numeric"``, B is left to the generated code (Householder complement of J_r,
+  ``linalg.householder_complement``);
 - the inverse u(X) in closed form when every parameter appears alone and affinely in some
   component of phi (u_j = (X_i - c) / a), otherwise a fixed-iteration Gauss-Newton solve in the
   generated code.
@@ -193,8 +195,20 @@ def parse_surface(table: Mapping[str, Any], where: str = "surface") -> SurfaceSp
         raise SurfaceError(f"{where}.inverse: no closed form (a parameter does not appear alone "
                            "and affinely in a component of phi); use 'gauss_newton'")
     spec = SurfaceSpec(space, u, X, phi, J_r, B, inverse, domain, dict(table))
-    _check_domain(spec, where)
+    try:
+        _check_domain(spec, where)
+    except _NormalsFailed:
+        if normals is not None:
+            raise
+        # sympy's null space divides by something that vanishes in the domain: leave B to
+        # the generated code (Householder complement of J_r)
+        spec = SurfaceSpec(space, u, X, phi, J_r, None, inverse, domain, dict(table))
+        _check_domain(spec, where)
     return spec
+
+
+class _NormalsFailed(SurfaceError):
+    """B is not finite, normal and unit somewhere in the domain."""
 
 
 def _domain(table: Any, names: list[str], where: str) -> tuple[tuple[float, float], ...]:
@@ -228,7 +242,7 @@ def _check_domain(spec: SurfaceSpec, where: str) -> None:
                 B = np.asarray(f_B(*point), dtype=float)
             if (not np.all(np.isfinite(B)) or np.abs(Jr.T @ B).max() > 1e-9
                     or np.abs(np.linalg.norm(B, axis=0) - 1).max() > 1e-9):
-                raise SurfaceError(f"{where}: B is not finite, normal and unit at u = "
+                raise _NormalsFailed(f"{where}: B is not finite, normal and unit at u = "
                                    f"{point.round(4).tolist()}")
 
 

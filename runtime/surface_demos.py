@@ -91,7 +91,7 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         last["wrench"] = dyn.wrench
         e_rd = ud_d - out["u_dot"]
         commanded = udd_d + k_v * e_rd + k_p * out["e_r"]
-        log.add(t=t, e_r=out["e_r"], e_f=out["e_f"], lam=dyn.lam, lambda_d=lambda_d,
+        log.add(t=t, e_r=out["e_r"], e_rd=e_rd, e_f=out["e_f"], lam=dyn.lam, lambda_d=lambda_d,
                 surface_error=float(np.linalg.norm(plant.error(x))),
                 u_true=x.u, u_meas=out["u"], residual=out["residual"].item(),
                 motion_identity=float(np.linalg.norm(dyn.udd - commanded)

@@ -1,0 +1,218 @@
+"""Paper 001 (single manipulator) on the generated C: the surface functions against sympy,
+u from the measured pose, the constrained dynamics (15) and Theorem 3's identities (19), (23)
+against the Pinocchio surface plant, and the closed-loop examples against Theorems 1-2."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+import sympy as sp
+
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.surfaces import parse_surface
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import StatusError, load
+from hybridgen.runtime.surface_demos import (
+    cole_scenario,
+    figure8_trajectory,
+    peg_trajectory,
+    second_order_decay,
+    sphere_trajectory,
+)
+from hybridgen.runtime.surface_plant import SurfacePlant, SurfaceState
+
+from conftest import record_error
+from reference import rel_err
+
+ROOT = Path(__file__).resolve().parents[1]
+UR5_SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
+UR5_PLANE_Q = np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2])
+PLANE_U = np.array([0.396548, 0.251272, 1.570796, -0.2, 2.741593])
+EXAMPLES = {  # task, reference q, a point inside the domain to sample around
+    "cartesian3_peg": (np.zeros(3), np.array([0.2])),
+    "ur5_sphere": (UR5_SPHERE_Q, np.zeros(3)),
+    "ur5_figure8": (UR5_PLANE_Q, PLANE_U),
+}
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in EXAMPLES}
+
+
+@pytest.fixture(scope="module")
+def modules():
+    return {name: load(ROOT / "generated" / name) for name in EXAMPLES}
+
+
+def _states(task, rng, count, spread=0.1):
+    """Random states on the surface: u near the reference, random rates, q placed by
+    Newton on Pinocchio's kinematics, qd consistent with ud."""
+    plant = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
+    q_ref, u_ref = EXAMPLES[task.name]
+    out = []
+    for _ in range(count):
+        u = u_ref + spread * rng.standard_normal(task.surface.r)
+        ud = rng.standard_normal(task.surface.r)
+        q = plant.place(u, q_ref)
+        _, J_A, _, _ = plant.kinematics(q, np.zeros(task.robot.nv))
+        qd = np.linalg.solve(J_A, plant.J_r(u) @ ud)
+        out.append(SurfaceState(q, qd, u, ud))
+    return plant, out
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_surface_function_matches_sympy(name, tasks, modules):
+    task, module = tasks[name], modules[name]
+    spec = task.surface
+    f_phi = sp.lambdify(spec.u, spec.phi, "numpy")
+    f_Jr = sp.lambdify(spec.u, spec.J_r, "numpy")
+    rng = np.random.default_rng(1)
+    worst = 0.0
+    for _ in range(50):
+        u = EXAMPLES[name][1] + 0.1 * rng.standard_normal(spec.r)
+        ud = rng.standard_normal(spec.r)
+        out = module["surface"](u=u, u_dot=ud)
+        Jr = out["J_r"].reshape(spec.m, spec.r)
+        B = out["B"].reshape(spec.m, spec.m - spec.r)
+        eps = 1e-6
+        Jr_p = np.asarray(f_Jr(*(u + eps * ud)), float).reshape(Jr.shape)
+        Jr_m = np.asarray(f_Jr(*(u - eps * ud)), float).reshape(Jr.shape)
+        worst = max(worst, rel_err(out["phi"], np.asarray(f_phi(*u), float).ravel()),
+                    rel_err(Jr, np.asarray(f_Jr(*u), float).reshape(Jr.shape)))
+        assert rel_err(out["Jr_dot_ud"], (Jr_p - Jr_m) @ ud / (2 * eps)) < 1e-7
+        assert np.abs(Jr.T @ B).max() < 1e-12
+        assert np.allclose(np.linalg.norm(B, axis=0), 1.0, atol=1e-12)
+    record_error(name, "phi, J_r vs sympy", worst, 50)
+    assert worst < 1e-13
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_surface_coordinates_from_the_measured_pose(name, tasks, modules):
+    task, module = tasks[name], modules[name]
+    _, states = _states(task, np.random.default_rng(2), 30)
+    worst = 0.0
+    for s in states:
+        out = module["surface_coordinates"](q=s.q, qd=s.v)
+        worst = max(worst, rel_err(out["u"], s.u), rel_err(out["u_dot"], s.ud))
+        assert out["residual"].item() < 1e-10
+    record_error(name, "u, u_dot from q, qd", worst, 30)
+    assert worst < 1e-10
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_surface_dynamics_15_matches_the_plant(name, tasks, modules):
+    """(13)-(15) solved for (u'', lambda) equal the Pinocchio plant's constrained dynamics."""
+    task, module = tasks[name], modules[name]
+    plant, states = _states(task, np.random.default_rng(3), 30)
+    rng = np.random.default_rng(4)
+    worst = 0.0
+    for s in states:
+        tau = 20 * rng.standard_normal(task.robot.nv)
+        out = module["surface_dynamics"](q=s.q, qd=s.v, u=s.u, u_dot=s.ud, tau=tau)
+        dyn = plant.solve(s, tau, stabilize=False)
+        worst = max(worst, rel_err(out["u_ddot"], dyn.udd), rel_err(out["lambda"], dyn.lam))
+    record_error(name, "(15) u_ddot, lambda vs plant", worst, 30)
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
+    """tau of (24) applied to the plant gives u'' = u_d'' + k_v e_r' + k_p e_r (19) and
+    lambda = lambda_d + k_f z+ (so that e_f + k_f int e_f = 0, 23) at every random state, with
+    random desired values and gains."""
+    task, module = tasks[name], modules[name]
+    plant, states = _states(task, np.random.default_rng(5), 30)
+    rng = np.random.default_rng(6)
+    r, k = task.surface.r, task.surface.m - task.surface.r
+    worst = 0.0
+    for s in states:
+        u_d, ud_d, udd_d = (s.u + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
+                            rng.standard_normal(r))
+        lambda_d, z = rng.standard_normal(k), rng.standard_normal(k)
+        gains = {"k_p": rng.uniform(10, 200, 1), "k_v": rng.uniform(5, 30, 1),
+                 "k_f": rng.uniform(1, 10, 1)}
+        f_meas = 10 * rng.standard_normal(6 if task.surface.space == "pose" else 3)
+        out = module["cole_control"](q=s.q, qd=s.v, u_d=u_d, ud_d=ud_d, udd_d=udd_d,
+                                     lambda_d=lambda_d, f_meas=f_meas, z=z, dt=np.array([1e-3]),
+                                     **gains)
+        dyn = plant.solve(s, out["tau"], stabilize=False)
+        commanded = udd_d + gains["k_v"] * (ud_d - s.ud) + gains["k_p"] * (u_d - s.u)
+        worst = max(worst, rel_err(dyn.udd, commanded),
+                    rel_err(dyn.lam, lambda_d + gains["k_f"] * out["z_next"]))
+        # lambda from the measured wrench: B^+ P^T f_meas (the generalized force dual to X)
+        _, _, _, P_T = plant.kinematics(s.q, s.v)
+        B = plant.B(s.u)
+        assert rel_err(out["lambda"], np.linalg.lstsq(B, P_T @ f_meas, rcond=None)[0]) < 1e-9
+    record_error(name, "Theorem 3: (19), (23) on plant", worst, 30)
+    assert worst < 1e-9
+
+
+def test_singular_arm_configuration_gives_status_singular(modules):
+    """UR5 with the wrist aligned (q5 = 0): J is singular, H = J^-1 J_r does not exist."""
+    q = np.array([0.0, -1.2, 1.5, -0.3, 0.0, 0.0])
+    with pytest.raises(StatusError) as err:
+        modules["ur5_sphere"]["cole_control"](
+            q=q, qd=np.zeros(6), u_d=np.zeros(3), ud_d=np.zeros(3), udd_d=np.zeros(3),
+            lambda_d=np.zeros(3), f_meas=np.zeros(6), z=np.zeros(3), k_p=np.array([1.0]),
+            k_v=np.array([1.0]), k_f=np.array([1.0]), dt=np.array([1e-3]))
+    assert err.value.status == -5
+
+
+# --- the paper's three examples in closed loop ---------------------------------------------
+
+K_P, K_V, K_F = 100.0, 20.0, 5.0
+RUNS = {
+    "cartesian3_peg": (peg_trajectory, np.array([0.02]), np.array([0.1, -0.1])),
+    "ur5_sphere": (sphere_trajectory, np.array([0.05, -0.05, 0.05]), np.array([0.1, 0.05, -0.2])),
+    "ur5_figure8": (figure8_trajectory(PLANE_U), np.array([0.01, -0.01, 0.02, 0.02, -0.02]),
+                    np.array([-0.2])),
+}
+
+
+@pytest.fixture(scope="module")
+def runs(tasks, modules):
+    return {name: cole_scenario(modules[name], tasks[name], traj, EXAMPLES[name][0], offset, z0,
+                                K_P, K_V, K_F, duration=1.5)
+            for name, (traj, offset, z0) in RUNS.items()}
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_examples_decay_as_theorems_1_and_2_predict(name, runs):
+    """e_r follows e'' + k_v e' + k_p e = 0 from its initial value and rate (roots of
+    s^2 + 20 s + 100: a double root at -10) and e_f decays as e^{-k_f t} (1 + k_f / s = 0),
+    up to the 1 ms zero-order hold."""
+    log = runs[name]
+    t, e_r, e_f = log["t"], log["e_r"], log["e_f"]
+    de0 = log["e_rd"][0]
+    pred = np.column_stack([second_order_decay(t, e_r[0, j], de0[j], K_P, K_V)
+                            for j in range(e_r.shape[1])])
+    scale = np.abs(e_r[0]).max() + np.abs(de0).max() / 10
+    position_gap = np.abs(e_r - pred).max() / scale
+    force_pred = e_f[1] * np.exp(-K_F * (t - t[1]))[:, None]
+    force_gap = np.abs(e_f[1:] - force_pred[1:]).max() / np.abs(e_f[1]).max()
+    record_error(name, "e_r vs s^2+20s+100 decay", position_gap, len(t))
+    record_error(name, "e_f vs e^(-k_f t) decay", force_gap, len(t))
+    assert position_gap < 0.02 and force_gap < 0.01
+    assert log["motion_identity"].max() < 1e-9 and log["force_identity"].max() < 1e-9
+    assert np.abs(e_r[t > 1.0]).max() < 1e-4 * max(1.0, scale * 100)
+    assert log["surface_error"].max() < 1e-8  # the plant stays on the surface
+
+
+def test_gauss_newton_inverse_gives_the_same_loop(tasks, modules, tmp_path):
+    """The figure-8 task with u recovered by the generated Gauss-Newton solve instead of the
+    closed form: the same tracking to 1e-9."""
+    task = tasks["ur5_figure8"]
+    table = dict(task.surface.source, inverse="gauss_newton")
+    gn_task = dataclasses.replace(task, name="ur5_figure8_gn", surface=parse_surface(table))
+    module = load(generate(gn_task, tmp_path / gn_task.name))
+    traj, offset, z0 = RUNS["ur5_figure8"]
+    log = cole_scenario(module, gn_task, traj, UR5_PLANE_Q, offset, z0, K_P, K_V, K_F,
+                        duration=0.3)
+    ref = cole_scenario(modules["ur5_figure8"], task, traj, UR5_PLANE_Q, offset, z0, K_P, K_V,
+                        K_F, duration=0.3)
+    assert np.abs(log["e_r"] - ref["e_r"]).max() < 1e-9
+    assert log["residual"].max() < 1e-9
