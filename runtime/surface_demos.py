@@ -130,7 +130,7 @@ def plot_cole(logs: dict[str, tuple[Log, float, float, float]], path: str | Path
         k = int(np.argmax(np.abs(e_r[0])))
         ax = axes[0, col]
         ax.plot(t, e_r, lw=1.2)
-        ax.plot(t, second_order_decay(t, e_r[0, k], 0.0, k_p, k_v), "k--", lw=1,
+        ax.plot(t, second_order_decay(t, e_r[0, k], log["e_rd"][0][k], k_p, k_v), "k--", lw=1,
                 label=f"s² + {k_v:g}s + {k_p:g}")
         ax.set_title(f"001 {label}")
         ax.set_ylabel("e_r = u_d − u")

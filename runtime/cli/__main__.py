@@ -72,7 +72,52 @@ def _demo(args: argparse.Namespace) -> int:
                         "(zero-order hold, proportional to dt)")
         print(f"{name}: {checkpoints} -> {path}")
     _contact_demos(root, Path(args.out))
+    _surface_demos(root, Path(args.out))
     return 0
+
+
+def _surface_demos(root: Path, out: Path) -> None:
+    """Paper 001's three examples: Theorem 3's control law on the surface plant."""
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.surface_demos import (
+        cole_scenario,
+        figure8_trajectory,
+        peg_trajectory,
+        plot_cole,
+        second_order_decay,
+        sphere_trajectory,
+    )
+
+    plane_u = np.array([0.396548, 0.251272, 1.570796, -0.2, 2.741593])
+    examples = {
+        "Example 1, peg in hole": ("cartesian3_peg", peg_trajectory, np.zeros(3),
+                                   np.array([0.02]), np.array([0.1, -0.1])),
+        "Example 2, sphere": ("ur5_sphere", sphere_trajectory,
+                              np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]),
+                              np.array([0.05, -0.05, 0.05]), np.array([0.1, 0.05, -0.2])),
+        "Example 3, figure 8": ("ur5_figure8", figure8_trajectory(plane_u),
+                                np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2]),
+                                np.array([0.01, -0.01, 0.02, 0.02, -0.02]), np.array([-0.2])),
+    }
+    k_p, k_v, k_f = 100.0, 20.0, 5.0
+    logs = {}
+    for label, (name, trajectory, q_ref, offset, z0) in examples.items():
+        task = load_task(root / "tasks" / f"{name}.toml")
+        log = cole_scenario(load(root / "generated" / name), task, trajectory, q_ref, offset, z0,
+                            k_p, k_v, k_f, duration=2.0)
+        logs[label] = (log, k_p, k_v, k_f)
+        t, e_r, e_f = log["t"], log["e_r"], log["e_f"]
+        j = int(np.argmax(np.abs(e_r[0])))
+        pred = second_order_decay(t, e_r[0, j], log["e_rd"][0][j], k_p, k_v)
+        k = int(round(0.3 / (t[1] - t[0])))
+        print(f"{name}: e_r(0.3 s)/e_r(0) = {e_r[k, j] / e_r[0, j]:.4f} (predicted "
+              f"{pred[k] / pred[0]:.4f}); e_f(0.3 s)/e_f(0) = "
+              f"{np.abs(e_f[k]).max() / np.abs(e_f[1]).max():.4f} (predicted "
+              f"{np.exp(-k_f * (t[k] - t[1])):.4f}); |e_r| after 1 s "
+              f"{np.abs(e_r[t > 1.0]).max():.1e}; identities (19) "
+              f"{log['motion_identity'].max():.1e}, (23) {log['force_identity'].max():.1e}")
+    print(f"constraint surfaces -> {plot_cole(logs, out / 'cole_001.png')}")
 
 
 def _contact_demos(root: Path, out: Path) -> None:
