@@ -135,25 +135,34 @@ class SymbolicRobot:
             a.append(ai)
         return a
 
-    def frame_placement(self) -> Placement:
-        """oMf: pose of the operational frame in the world."""
-        return self.oMi[self.frame_joint] * self.iMf
+    def _frame(self, frame_id: int | None) -> tuple[int, Placement]:
+        """(parent joint, placement in it) of a model frame; the operational frame if None."""
+        if frame_id is None:
+            return self.frame_joint, self.iMf
+        frame = self.robot.model.frames[frame_id]
+        return int(frame.parentJoint), Placement.from_se3(frame.placement)
 
-    def support(self) -> list[int]:
-        """Joints between the root and the frame's parent joint, root first."""
+    def frame_placement(self, frame_id: int | None = None) -> Placement:
+        """oMf: pose in the world of the operational frame (or of model frame ``frame_id``)."""
+        joint, iMf = self._frame(frame_id)
+        return self.oMi[joint] * iMf
+
+    def support(self, joint: int | None = None) -> list[int]:
+        """Joints between the root and ``joint`` (default: the frame's parent), root first."""
         chain = []
-        i = self.frame_joint
+        i = self.frame_joint if joint is None else joint
         while i > 0:
             chain.append(i)
             i = self.parents[i]
         return chain[::-1]
 
-    def frame_jacobian(self) -> cs.SX:
+    def frame_jacobian(self, frame_id: int | None = None) -> cs.SX:
         """J (6 x nv), LOCAL_WORLD_ALIGNED: [v_f; w] = J qd with v_f the velocity of the frame
         origin and w the angular velocity, both in world axes (pinocchio.getFrameJacobian)."""
-        p_f = self.frame_placement().p
+        joint, _ = self._frame(frame_id)
+        p_f = self.frame_placement(frame_id).p
         J = cs.SX.zeros(6, self.n)
-        for j in self.support():
+        for j in self.support(joint):
             vs, ws = self.S[j]
             oMj = self.oMi[j]
             w = cs.mtimes(oMj.R, ws)
@@ -162,15 +171,17 @@ class SymbolicRobot:
             J[3:6, self._vidx(j)] = w
         return J
 
-    def frame_jdot_qd(self, qd: cs.SX, v: list[Motion] | None = None) -> cs.SX:
+    def frame_jdot_qd(self, qd: cs.SX, v: list[Motion] | None = None,
+                      frame_id: int | None = None) -> cs.SX:
         """J'qd (6): d/dt(J) qd in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical linear
         acceleration and the angular acceleration, world axes, at qdd = 0 and without gravity."""
+        joint, iMf = self._frame(frame_id)
         v = v if v is not None else self.velocities(qd)
         a = self.accelerations(v, qd, None, (ZERO3, ZERO3))
-        vf = self.iMf.inv_act_motion(v[self.frame_joint])
-        af = self.iMf.inv_act_motion(a[self.frame_joint])
+        vf = iMf.inv_act_motion(v[joint])
+        af = iMf.inv_act_motion(a[joint])
         lin = af[0] + cs.cross(vf[1], vf[0])
-        R = self.frame_placement().R
+        R = self.frame_placement(frame_id).R
         return cs.vertcat(cs.mtimes(R, lin), cs.mtimes(R, af[1]))
 
     # --- dynamics ---------------------------------------------------------------------------

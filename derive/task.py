@@ -44,6 +44,7 @@ from pathlib import Path
 from typing import Any
 
 from .contact import ContactError, ContactSpec, parse_contact
+from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
 from .schemes import DERIVATIONS
 from .surfaces import SPACES, SurfaceError, SurfaceSpec, parse_surface
@@ -54,7 +55,7 @@ class TaskError(ValueError):
 
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
-_TOP_KEYS = {"name", "description", "robot", "contact", "surface", "codegen"}
+_TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "codegen"}
 _ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload"}
 _PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
@@ -74,6 +75,7 @@ class Task:
     digest: str
     contact: ContactSpec | None = None
     surface: SurfaceSpec | None = None
+    grasp: GraspSpec | None = None
 
 
 def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
@@ -100,13 +102,23 @@ def check_name(name: str, what: str) -> str:
 
 
 def check_functions(functions: list[str], what: str, contact: ContactSpec | None = None,
-                    surface: SurfaceSpec | None = None, nv: int = 0) -> tuple[str, ...]:
+                    surface: SurfaceSpec | None = None, nv: int = 0,
+                    grasp: GraspSpec | None = None) -> tuple[str, ...]:
     """Function names known to the derivations, without repeats; those that need a contact
-    model need a ``[contact]`` table, those of paper 001 a ``[surface]`` and nv = m."""
+    model need a ``[contact]`` table, those of paper 001 a ``[surface]`` and nv = m (single
+    arm) or a ``[grasp]`` (hand)."""
     for fn in functions:
         if fn not in DERIVATIONS:
             raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
         needs = DERIVATIONS[fn].needs_contact
+        if needs == "grasp":
+            if surface is None or grasp is None or surface.space != "pose":
+                raise TaskError(f"{what}: '{fn}' needs a [grasp] table and a [surface] with "
+                                "space = \"pose\"")
+            if grasp.fingers < 3:
+                raise TaskError(f"{what}: '{fn}' measures the object from three fingertips; "
+                                f"the grasp has {grasp.fingers}")
+            continue
         if needs == "surface":
             if surface is None:
                 raise TaskError(f"{what}: '{fn}' needs a [surface] table")
@@ -208,6 +220,13 @@ def load_task(path: str | Path) -> Task:
         except SurfaceError as exc:
             raise TaskError(f"{path}: {exc}") from exc
 
+    grasp = None
+    if "grasp" in data:
+        try:
+            grasp = parse_grasp(_get(data, "grasp", dict, "", path), robot)
+        except GraspError as exc:
+            raise TaskError(f"{path}: {exc}") from exc
+
     codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
     _check_keys(codegen, _CODEGEN_KEYS, "codegen.", path)
     functions = (
@@ -216,7 +235,7 @@ def load_task(path: str | Path) -> Task:
         else ["dynamics"]
     )
     functions_checked = check_functions(functions, f"{path}: field 'codegen.functions'",
-                                        contact, surface, robot.nv)
+                                        contact, surface, robot.nv, grasp)
     return Task(
         name=name,
         description=description,
@@ -227,6 +246,7 @@ def load_task(path: str | Path) -> Task:
         digest=hashlib.sha256(raw).hexdigest(),
         contact=contact,
         surface=surface,
+        grasp=grasp,
     )
 
 

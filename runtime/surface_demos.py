@@ -146,5 +146,89 @@ def plot_cole(logs: dict[str, tuple[Log, float, float, float]], path: str | Path
     return _save(fig, path)
 
 
-__all__ = ["cole_scenario", "figure8_trajectory", "peg_trajectory", "plot_cole",
-           "second_order_decay", "sphere_trajectory"]
+
+
+HAND_REFERENCE_Q = np.array([0.067937, 0.310082, -0.620164] * 3)
+
+
+def pen_figure8(size: float = 0.02, omega: float = 2.0, force: float = 0.5) -> Trajectory:
+    """The pen tip's figure 8 on the plane: (x, y) = (size sin(2 w t) / 2, size sin(w t)),
+    the pen's angles held at 0, lambda_d = ``force`` N."""
+    base = figure8_trajectory(np.zeros(5), size, omega)
+
+    def trajectory(t: float) -> Sample:
+        u, ud, udd, _ = base(t)
+        return u, ud, udd, np.array([force])
+    return trajectory
+
+
+def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
+                  u_offset: np.ndarray, z0: np.ndarray, k_p: float = 100.0, k_v: float = 20.0,
+                  k_f: float = 5.0, mu: float = 0.8, margin: float = 0.2, s_max: float = 20.0,
+                  duration: float = 1.5, dt: float = 1e-3,
+                  plant_task: Task | None = None) -> Log:
+    """Theorem 4 on ``HandPlant``: the hand of ``task`` moves the grasped object so that its tool
+    point follows (u_d, lambda_d) on the plane. ``plant_task`` (default ``task``) gives the
+    plant's object, e.g. the real pen while the controller was derived for a massless one.
+    Logged: e_r, e_f, the plant's lambda, commanded and actual friction margins, the squeeze,
+    the identities (19), (23) on the plant's exact dynamics, and the surface error."""
+    from .hand_plant import HandPlant, HandState
+    from .hand_plant import simulate as simulate_hand
+
+    assert task.surface is not None and task.grasp is not None
+    real = plant_task or task
+    assert real.grasp is not None
+    spec = task.surface
+    shape = SurfacePlant(real.robot.model, real.robot.frame, spec)  # phi, J_r, B in numpy
+    u_zero = np.zeros(spec.r)
+    normal = shape.B(u_zero)[:3, 0]
+    plant = HandPlant(real.robot.model, real.grasp, normal, shape.phi(u_zero)[:3])
+    tool = SurfacePlant(plant.obj, "tool", spec)  # the tool frame's X, J_A from Pinocchio
+    u0 = trajectory(0.0)[0] + u_offset
+    q0, qo0 = plant.place(shape.phi(u0), HAND_REFERENCE_Q)
+    state0 = HandState(q0, np.zeros(real.robot.nv), qo0, np.zeros(6))
+    fn = module["hand_control"]
+    log = Log()
+    z = np.asarray(z0, dtype=float).copy()
+    last: dict[str, float] = {}
+
+    def controller(t: float, x: HandState) -> np.ndarray:
+        nonlocal z
+        u_d, ud_d, udd_d, lambda_d = trajectory(t)
+        f_s = last.get("f_s", float((lambda_d + k_f * z)[0]))
+        f_meas = np.concatenate([plant.n * f_s, np.zeros(3)])
+        out = fn(q=x.q, qd=x.v, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
+                 f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
+                 k_f=np.array([k_f]), dt=np.array([dt]), mu=np.array([mu]),
+                 margin=np.array([margin]), s_max=np.array([s_max]))
+        z = out["z_next"]
+        dyn = plant.solve(x, out["tau"], stabilize=False)
+        last["f_s"] = dyn.f_s
+        X, J_A, JAdot_vo, _ = tool.kinematics(x.qo, x.vo)
+        u_true = np.array([X[0], X[1], X[3], X[4], X[5]]) if spec.inverse else out["u"]
+        J_r = tool.J_r(u_true)
+        ud_true = np.linalg.lstsq(J_r, J_A @ x.vo, rcond=None)[0]
+        Jr_dot_ud = np.asarray(tool._Jr_dot_ud(*u_true, *ud_true), dtype=float).ravel()
+        udd_true = np.linalg.lstsq(J_r, J_A @ dyn.vdo + JAdot_vo - Jr_dot_ud, rcond=None)[0]
+        commanded = udd_d + k_v * (ud_d - out["u_dot"]) + k_p * out["e_r"]
+        p_h, J_h, _ = plant._points(plant.hand, plant.hd, x.q, x.v, plant.tips)
+        p_c, J_oc, _ = plant._points(plant.obj, plant.od, x.qo, x.vo, plant.contacts)
+        log.add(t=t, e_r=out["e_r"], e_rd=ud_d - out["u_dot"], e_f=out["e_f"], lam=dyn.f_s,
+                grasp_drift=float(np.abs(J_h @ x.v - J_oc @ x.vo).max()),
+                lambda_d=lambda_d[0], u_true=u_true, u_meas=out["u"],
+                margins=plant.friction_margins(x, dyn.f_c, mu), margins_commanded=out["margins"],
+                squeeze=out["squeeze"].item(), grasp_residual=out["grasp_residual"].item(),
+                f_c_gap=float(np.linalg.norm(dyn.f_c - out["f_c"])),
+                motion_identity=float(np.linalg.norm(udd_true - commanded)
+                                      / max(1.0, float(np.linalg.norm(commanded)))),
+                force_identity=abs(dyn.f_s - float((lambda_d + k_f * z)[0]))
+                / max(1.0, float(abs(lambda_d[0]))))
+        return out["tau"]
+
+    simulate_hand(plant, controller, state0, dt, duration)
+    return log
+
+
+__all__ = ["HAND_REFERENCE_Q", "cole_scenario", "figure8_trajectory", "hand_scenario",
+           "peg_trajectory", "pen_figure8", "plot_cole", "second_order_decay",
+           "sphere_trajectory"]

@@ -1,0 +1,242 @@
+"""Paper 001 Sec. 5-6 (Cole): a point p_o of an object held by a multifingered hand follows a
+constraint surface X = phi(u) while pressing on it (Theorem 4).
+
+Kinematics (Sec. 5.1, with the slips of the transcription corrected, docs/errata.md): object
+frame C_o at the centre of mass, Y = [v_o; w] (world); fingertip i on the object point c_i
+(no slip), v_i = v_o + w x (R c_i), so J qd = G^T Y (30)-(32) with G = [U_1^T ... U_m^T],
+U_i = [1, -(R c_i)x]; the frame C_s at p_o has the object's axes, X_s = [x_o + R c_o;
+gamma(R)], and Xdot_s = Ubar Y with Ubar = P^-1 U, U = [[1, -(R c_o)x], [0, 1]] (28 holds as
+printed only if gamma-rates were angular velocities). Accelerations keep the velocity-product
+terms that (41)-(43) drop: J_r u'' + J_r' u' = Ubar Y' + Ubar' Y and
+J q'' + J' q' = G^T Y' + G'^T Y.
+
+Dynamics: hand M q'' + N = tau - J^T f_c (40); object M_o Y' + b_o = G f_c - Ubar^T B lambda
+(the surface pushes back with -B lambda; M_o = diag(m 1, R I R^T), b_o = [-m g; w x I_w w]).
+Sec. 5.2's f_c = G^+ U^T B lambda + f_I (39) is the massless-object case M_o = 0, b_o = 0.
+
+Control law (45) generalised to an object with inertia: with w = u_d'' + k_v e_r' + k_p e_r,
+Y'_w = Ubar^-1 (J_r w + J_r' u' - Ubar' Y), q''_w = J^-1 (G^T Y'_w + G'^T Y - J' q'),
+
+    tau = M q''_w + N + J^T f_c,
+    f_c = G^+ (M_o Y'_w + b_o + Ubar^T B (lambda_d + k_f z+)) + f_N,   f_N = s f_sq in null(G),
+
+which for M_o = 0, b_o = 0 and without the velocity-product terms is (45) with
+H~ = J^-1 G^T Ubar^-1 J_r and tau_n = J^T G^+ Ubar^T B (lambda_d + k_f int e_f). The closed loop
+is again e_r'' + k_v e_r' + k_p e_r = 0 and e_f + k_f int e_f = 0, and the actual internal force
+equals f_N. f_sq = (1 - G^+ G) [n_1; ...; n_m] (the inward normals projected on null(G)); the
+squeeze s is the smallest in [0, s_max] (40 bisection steps) with mu f_n,i - |f_t,i| >= margin
+at every contact.
+
+The object's pose is measured from the fingertips (rigid grasp): R from the triad of the first
+three contacts, x_o from their centroid, Y = (G G^T)^-1 G J qd; ``grasp_residual`` is the
+largest distance between a fingertip and its contact point (slip or a wrong model).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import casadi as cs
+import numpy as np
+
+from ..linalg import Cholesky, min_ratio
+from ..ports import Port
+from ..robot import (
+    SymbolicRobot,
+    _function,
+    _symbols,
+    rpy_from_rotation,
+    rpy_rate_matrix,
+    rpy_rate_matrix_inverse,
+)
+from ..spatial import skew
+from .constraint_surface import PORTS as SURFACE_PORTS
+from .constraint_surface import _coordinates, _inputs_u, _spec, _surface_terms
+
+if TYPE_CHECKING:
+    from ..grasp import GraspSpec
+    from ..task import Task
+
+BISECTION_STEPS = 40
+
+
+def _grasp(task: Task) -> GraspSpec:
+    if task.grasp is None:
+        raise ValueError(f"task '{task.name}' has no [grasp] table")
+    return task.grasp
+
+
+def _triad(a1: cs.SX, a2: cs.SX) -> cs.SX:
+    e1 = a1 / cs.norm_2(a1)
+    e3 = cs.cross(a1, a2)
+    e3 = e3 / cs.norm_2(e3)
+    return cs.horzcat(e1, cs.cross(e3, e1), e3)
+
+
+class _Grasp:
+    """The hand and the grasped object at the measured q, qd (see the module docstring)."""
+
+    def __init__(self, task: Task, q: cs.SX, qd: cs.SX):
+        spec, grasp = _spec(task), _grasp(task)
+        sym = SymbolicRobot(task.robot, q)
+        v = sym.velocities(qd)
+        tips = [sym.frame_placement(fid).p for fid in grasp.frame_ids]
+        c = [cs.SX(cs.DM(ci)) for ci in grasp.contacts]
+        R = cs.mtimes(_triad(tips[1] - tips[0], tips[2] - tips[0]),
+                      _triad(c[1] - c[0], c[2] - c[0]).T)
+        centre_p = sum(tips[1:], tips[0]) / len(tips)
+        centre_c = cs.DM(grasp.contacts.mean(axis=0))
+        x_o = centre_p - cs.mtimes(R, centre_c)
+        arms = [cs.mtimes(R, ci) for ci in c]
+        self.G = cs.horzcat(*[cs.vertcat(cs.SX.eye(3), skew(a)) for a in arms])
+        self.J = cs.vertcat(*[sym.frame_jacobian(fid)[:3, :] for fid in grasp.frame_ids])
+        self.Jdot_qd = cs.vertcat(*[sym.frame_jdot_qd(qd, v=v, frame_id=fid)[:3]
+                                    for fid in grasp.frame_ids])
+        GGt = Cholesky(cs.mtimes(self.G, self.G.T))
+        self.GGt = GGt
+        self.Y = GGt.solve(cs.mtimes(self.G, cs.mtimes(self.J, qd)))
+        w = self.Y[3:]
+        r_s = cs.mtimes(R, cs.DM(grasp.tool))
+        gamma = rpy_from_rotation(R)
+        U = cs.blockcat([[cs.SX.eye(3), -skew(r_s)], [cs.SX.zeros(3, 3), cs.SX.eye(3)]])
+        self.U_bar = cs.mtimes(cs.diagcat(cs.SX.eye(3), rpy_rate_matrix_inverse(gamma)), U)
+        self.U_bar_inv = cs.mtimes(
+            cs.blockcat([[cs.SX.eye(3), skew(r_s)], [cs.SX.zeros(3, 3), cs.SX.eye(3)]]),
+            cs.diagcat(cs.SX.eye(3), rpy_rate_matrix(gamma)))
+        # velocity-product terms Ubar' Y and G'^T Y (at Y' = 0)
+        g_s, w_s = cs.SX.sym("g", 3), cs.SX.sym("w", 3)
+        rate = cs.mtimes(rpy_rate_matrix_inverse(g_s), w_s)
+        d_rate = cs.Function("d_rate", [g_s, w_s], [cs.jtimes(rate, g_s, rate)])
+        self.U_bar_dot_Y = cs.vertcat(cs.cross(w, cs.cross(w, r_s)), d_rate(gamma, w))
+        self.G_dot_T_Y = cs.vertcat(*[cs.cross(w, cs.cross(w, a)) for a in arms])
+        self.X_s = cs.vertcat(x_o + r_s, gamma)
+        self.P_T = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix(gamma)).T
+        self.R, self.x_o, self.arms = R, x_o, arms
+        self.normals = [cs.mtimes(R, cs.DM(n)) for n in grasp.normals]
+        self.residual = cs.mmax(cs.vertcat(*[cs.norm_2(tips[i] - x_o - arms[i])
+                                             for i in range(len(tips))]))
+        self.sym, self.v = sym, v
+        self.surface = spec
+
+
+def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs.SX, cs.SX]:
+    """u, u' and J_r at the measured object pose."""
+    spec = _spec(task)
+    u = _coordinates(spec, g.X_s, u_guess)
+    _, J_r, _, _ = _surface_terms(spec, u, cs.SX.zeros(spec.r))
+    K = Cholesky(cs.mtimes(J_r.T, J_r))
+    u_dot = K.solve(cs.mtimes(J_r.T, cs.mtimes(g.U_bar, g.Y)))
+    return u, u_dot, K.pivot_ratio
+
+
+def grasp_function(task: Task) -> cs.Function:
+    """grasp(q, qd[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual):
+    Eqs. (28)-(32) at the measured hand state."""
+    q, qd = _symbols(task.robot, "q", "qd")
+    extra, u_guess = _inputs_u(task)
+    g = _Grasp(task, q, qd)
+    u, u_dot, _ = _measured_u(task, g, u_guess)
+    return _function("grasp", {"q": q, "qd": qd, **extra},
+                     {"G": g.G, "U_bar": g.U_bar, "J_hand": g.J, "X_s": g.X_s, "Y": g.Y,
+                      "u": u, "u_dot": u_dot, "grasp_residual": g.residual})
+
+
+def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX]:
+    out = []
+    for i, n in enumerate(normals):
+        f = f_c[3 * i:3 * i + 3]
+        fn = cs.dot(f, n)
+        out.append(mu * fn - cs.norm_2(f - fn * n))
+    return out
+
+
+def hand_control_function(task: Task) -> cs.Function:
+    """hand_control(q, qd, [u_guess,] u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt,
+    mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
+    grasp_residual, pivot_ratio): Theorem 4, Eq. (45), for an object with inertia.
+
+    f_meas: the measured wrench the tool applies to the surface (LWA at p_o); mu: friction
+    coefficient of the fingertips; margin: the smallest mu f_n - |f_t| wanted (N); s_max: the
+    largest squeeze allowed (N); margins (m): mu f_n - |f_t| of the commanded contact forces.
+    """
+    spec, grasp = _spec(task), _grasp(task)
+    robot = task.robot
+    r, k = spec.r, spec.m - spec.r
+    q, qd = _symbols(robot, "q", "qd")
+    extra, u_guess = _inputs_u(task)
+    u_d, ud_d, udd_d = (cs.SX.sym(n, r) for n in ("u_d", "ud_d", "udd_d"))
+    lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
+    f_meas = cs.SX.sym("f_meas", 6)
+    k_p, k_v, k_f, dt, mu, margin, s_max = (
+        cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt", "mu", "margin", "s_max"))
+    g = _Grasp(task, q, qd)
+    u, u_dot, p_u = _measured_u(task, g, u_guess)
+    _, J_r, Jr_dot_ud, B = _surface_terms(spec, u, u_dot)
+    BtB = Cholesky(cs.mtimes(B.T, B))
+    lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
+    e_r, e_f = u_d - u, lambda_d - lam
+    z_next = z + dt * e_f
+    w = udd_d + k_v * (ud_d - u_dot) + k_p * e_r
+    Y_dot = cs.mtimes(g.U_bar_inv, cs.mtimes(J_r, w) + Jr_dot_ud - g.U_bar_dot_Y)
+    JJt = Cholesky(cs.mtimes(g.J, g.J.T))
+    qdd = cs.mtimes(g.J.T, JJt.solve(cs.mtimes(g.G.T, Y_dot) + g.G_dot_T_Y - g.Jdot_qd))
+    gravity = cs.DM(np.asarray(robot.model.gravity.linear, dtype=float))
+    I_w = cs.mtimes(g.R, cs.mtimes(cs.DM(grasp.inertia), g.R.T))
+    omega = g.Y[3:]
+    M_o_Y = cs.vertcat(grasp.mass * Y_dot[:3], cs.mtimes(I_w, Y_dot[3:]))
+    b_o = cs.vertcat(-grasp.mass * gravity, cs.cross(omega, cs.mtimes(I_w, omega)))
+    F_o = M_o_Y + b_o + cs.mtimes(g.U_bar.T, cs.mtimes(B, lambda_d + k_f * z_next))
+    f_c0 = cs.mtimes(g.G.T, g.GGt.solve(F_o))  # G^+ F_o
+    n_all = cs.vertcat(*g.normals)
+    f_sq = n_all - cs.mtimes(g.G.T, g.GGt.solve(cs.mtimes(g.G, n_all)))
+    lo, hi = cs.SX(0), s_max
+    for _ in range(BISECTION_STEPS):
+        mid = (lo + hi) / 2
+        ok = cs.mmin(cs.vertcat(*_friction_margins(f_c0 + mid * f_sq, g.normals, mu))) >= margin
+        hi = cs.if_else(ok, mid, hi)
+        lo = cs.if_else(ok, lo, mid)
+    f_c = f_c0 + hi * f_sq
+    sym = g.sym
+    M = sym.crba()
+    N = sym.rnea(qd, None, gravity=True, v=g.v)
+    tau = cs.mtimes(M, qdd) + N + cs.mtimes(g.J.T, f_c)
+    return _function(
+        "hand_control",
+        {"q": q, "qd": qd, **extra, "u_d": u_d, "ud_d": ud_d, "udd_d": udd_d,
+         "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,
+         "dt": dt, "mu": mu, "margin": margin, "s_max": s_max},
+        {"tau": tau, "u": u, "u_dot": u_dot, "lambda": lam, "e_r": e_r, "e_f": e_f,
+         "z_next": z_next, "f_c": f_c, "squeeze": hi,
+         "margins": cs.vertcat(*_friction_margins(f_c, g.normals, mu)),
+         "grasp_residual": g.residual,
+         "pivot_ratio": min_ratio(g.GGt.pivot_ratio, JJt.pivot_ratio, p_u, BtB.pivot_ratio)},
+    )
+
+
+DERIVATIONS = {
+    "grasp": (grasp_function, "grasp"),
+    "hand_control": (hand_control_function, "grasp"),
+}
+
+PORTS = {
+    **SURFACE_PORTS,
+    "G": Port("1, m", "G", "(30), 001", "grasp matrix (6 x 3m): object wrench at the centre "
+              "of mass = G f_c"),
+    "U_bar": Port("1, m", "P⁻¹U", "(28), 001", "Xdot_s = U_bar Y"),
+    "J_hand": Port("m/rad", "J", "(32), 001", "hand Jacobian (3m x nv), fingertip velocities"),
+    "X_s": Port("m, rad", "X_s", "(25), 001", "pose of the tool frame C_s (at p_o, object "
+                "axes), measured from the fingertips"),
+    "Y": Port("m/s, rad/s", "Y", "(28), 001", "object twist [v_o; w] at the centre of mass, "
+              "world axes"),
+    "grasp_residual": Port("m", "", "", "largest fingertip-to-contact-point distance of the "
+                           "rigid-grasp fit"),
+    "f_meas": Port("N, N m", "w", "(36), 001", "measured wrench the tool applies to the "
+                   "surface, LWA at p_o"),
+    "mu": Port("1", "μ", "Sec. 5.1, 001", "fingertip friction coefficient"),
+    "margin": Port("N", "", "", "required friction margin mu f_n - |f_t| per contact"),
+    "s_max": Port("N", "", "", "largest internal squeeze allowed"),
+    "f_c": Port("N", "f_c", "(39), 001", "commanded fingertip forces on the object (3m)"),
+    "squeeze": Port("N", "s", "(45), 001", "internal force magnitude, f_N = s f_sq"),
+    "margins": Port("N", "", "", "mu f_n - |f_t| per contact for f_c (>= 0: inside the "
+                    "friction cone)"),
+}

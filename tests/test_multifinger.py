@@ -1,0 +1,304 @@
+"""Paper 001 Sec. 5-6 (Theorem 4) on the generated C: the three-finger hand holding a pen whose
+tip traces a figure 8 on a tilted plane, against the Pinocchio hand-object-plane plant."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.grasp import GraspError, grasp_matrix, parse_grasp
+from hybridgen.derive.models import example_robot_urdf
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
+from hybridgen.runtime.hand_plant import HandPlant, HandState
+from hybridgen.runtime.surface_demos import (
+    HAND_REFERENCE_Q,
+    hand_scenario,
+    pen_figure8,
+    second_order_decay,
+)
+from hybridgen.runtime.surface_plant import SurfacePlant
+
+from conftest import record_error
+from reference import rel_err
+
+ROOT = Path(__file__).resolve().parents[1]
+K_P, K_V, K_F, MU, MARGIN = 100.0, 20.0, 5.0, 0.8, 0.2
+
+
+@pytest.fixture(scope="module")
+def task():
+    return load_task(ROOT / "tasks" / "hand_pen.toml")
+
+
+@pytest.fixture(scope="module")
+def module():
+    return load(ROOT / "generated" / "hand_pen")
+
+
+@pytest.fixture(scope="module")
+def plant(task):
+    shape = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
+    u0 = np.zeros(5)
+    return HandPlant(task.robot.model, task.grasp, shape.B(u0)[:3, 0], shape.phi(u0)[:3]), shape
+
+
+def _consistent_states(task, plant, rng, count):
+    """Random object poses on the plane and random object twists tangent to it; the hand placed
+    on the contact points with q' = J^-1 J_oc v_o (velocity-consistent grasp)."""
+    hand_plant, shape = plant
+    tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
+    out = []
+    for _ in range(count):
+        u = np.array([0.02, 0.02, 0.2, 0.2, 0.2]) * rng.uniform(-1, 1, 5)
+        q, qo = hand_plant.place(shape.phi(u), HAND_REFERENCE_Q)
+        ud = rng.uniform(-0.3, 0.3, 5)
+        _, J_A, _, _ = tool.kinematics(qo, np.zeros(6))
+        vo = np.linalg.lstsq(J_A, shape.J_r(u) @ ud, rcond=None)[0]
+        _, J_h, _ = hand_plant._points(hand_plant.hand, hand_plant.hd, q, np.zeros(9),
+                                       hand_plant.tips)
+        _, J_oc, _ = hand_plant._points(hand_plant.obj, hand_plant.od, qo, vo,
+                                        hand_plant.contacts)
+        out.append((HandState(q, np.linalg.solve(J_h, J_oc @ vo), qo, vo), u, ud))
+    return out
+
+
+def test_hand_urdf_is_three_finger_edu_fingers(task):
+    """Each finger of tasks/robots/three_finger_hand.urdf has example-robot-data's finger_edu
+    dynamics (joint-space inertia at random q) and kinematics (tip relative to its mount)."""
+    finger = pin.buildModelFromUrdf(str(example_robot_urdf("finger_edu")))
+    fd, hand = finger.createData(), task.robot.model
+    hd = hand.createData()
+    rng = np.random.default_rng(0)
+    tip = finger.getFrameId("finger_tip_link")
+    base = finger.getFrameId("finger_base_link")
+    for _ in range(10):
+        q = rng.uniform(-1, 1, 9)
+        M = pin.crba(hand, hd, q)
+        pin.framesForwardKinematics(hand, hd, q)
+        for k in range(3):
+            qk = q[3 * k:3 * k + 3]
+            Mk = pin.crba(finger, fd, qk)
+            assert np.allclose(np.triu(M[3 * k:3 * k + 3, 3 * k:3 * k + 3]), np.triu(Mk),
+                               atol=1e-12)
+            pin.framesForwardKinematics(finger, fd, qk)
+            ref = fd.oMf[base].actInv(fd.oMf[tip])
+            mine = hd.oMf[hand.getFrameId(f"f{k}_finger_base_link")].actInv(
+                hd.oMf[hand.getFrameId(f"f{k}_finger_tip_link")])
+            assert np.allclose(ref.translation, mine.translation, atol=1e-12)
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ({"fingertips": ["f0_finger_tip_link", "nowhere"]}, "no frame 'nowhere'"),
+    ({"fingertips": ["f0_finger_tip_link", "f0_finger_lower_link", "f1_finger_tip_link"]},
+     "finger of its own"),
+    ({"normals": [[0.0, 1.0, 0.0], [0.8660254038, 0.5, 0.0], [-0.8660254038, 0.5, 0.0]]},
+     "point into the object"),
+    ({"contacts": [[0, 0, 0], [0, 0, 0.01], [0, 0, 0.02]]}, "collinear"),
+    ({"mass": 0}, "grasp.mass"),
+    ({"inertia": [1.0, 1.0, 3.0, 0, 0, 0]}, "not physical"),
+    ({"colour": 1}, "unknown field 'grasp.colour'"),
+])
+def test_grasp_errors_name_the_field(task, change, message):
+    import tomllib
+
+    table = tomllib.loads((ROOT / "tasks" / "hand_pen.toml").read_text())["grasp"]
+    with pytest.raises(GraspError, match=message):
+        parse_grasp({**table, **change}, task.robot)
+
+
+def test_grasp_function_against_pinocchio(task, module, plant):
+    """G (30), the hand Jacobian (32), the tool pose X_s and the object twist Y measured from
+    the fingertips equal the plant's object state."""
+    hand_plant, _ = plant
+    tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
+    worst = 0.0
+    for state, u, ud in _consistent_states(task, plant, np.random.default_rng(1), 20):
+        out = module["grasp"](q=state.q, qd=state.v)
+        pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.qo)
+        oMo = hand_plant.od.oMi[1]
+        X, J_A, _, _ = tool.kinematics(state.qo, state.vo)
+        Y = np.concatenate([oMo.rotation @ state.vo[:3], oMo.rotation @ state.vo[3:]])
+        _, J_h, _ = hand_plant._points(hand_plant.hand, hand_plant.hd, state.q, state.v,
+                                       hand_plant.tips)
+        worst = max(worst, rel_err(out["G"], grasp_matrix(task.grasp.contacts, oMo.rotation)),
+                    rel_err(out["J_hand"], J_h), rel_err(out["X_s"], X), rel_err(out["Y"], Y),
+                    rel_err(out["u"], u), rel_err(out["u_dot"], ud))
+        assert out["grasp_residual"].item() < 1e-12
+    record_error("hand_pen", "G, J, X_s, Y, u from fingertips", worst, 20)
+    assert worst < 1e-10
+
+
+def _control(module, state, rng):
+    u_d, ud_d, udd_d = (0.02 * rng.standard_normal(5) for _ in range(3))
+    lambda_d, z = np.array([0.5]), 0.05 * rng.standard_normal(1)
+    f_meas = np.concatenate([rng.standard_normal(3), np.zeros(3)])
+    out = module["hand_control"](
+        q=state.q, qd=state.v, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
+        f_meas=f_meas, z=z, k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
+        dt=np.array([1e-3]), mu=np.array([MU]), margin=np.array([MARGIN]),
+        s_max=np.array([20.0]))
+    return out, (u_d, ud_d, udd_d, lambda_d)
+
+
+def _true_udd(task, plant, state, dyn, u, ud):
+    hand_plant, shape = plant
+    tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
+    _, J_A, JAdot_vo, _ = tool.kinematics(state.qo, state.vo)
+    return np.linalg.lstsq(shape.J_r(u), J_A @ dyn.vdo + JAdot_vo, rcond=None)[0]
+
+
+def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
+    """tau of (45) (object inertia included) applied to the plant: u'' = u_d'' + k_v e_r' +
+    k_p e_r (48), lambda = lambda_d + k_f z+ (51), the actual fingertip forces equal the
+    commanded ones (so the internal force is the chosen f_N) and lie in the friction cones with
+    at least the requested margin, reached exactly at the tightest contact."""
+    hand_plant, _ = plant
+    rng = np.random.default_rng(2)
+    worst = worst_f = 0.0
+    for state, u, ud in _consistent_states(task, plant, rng, 20):
+        out, (u_d, ud_d, udd_d, lambda_d) = _control(module, state, rng)
+        dyn = hand_plant.solve(state, out["tau"], stabilize=False)
+        w = udd_d + K_V * (ud_d - ud) + K_P * (u_d - u)
+        worst = max(worst, rel_err(_true_udd(task, plant, state, dyn, u, ud), w),
+                    rel_err(np.array([dyn.f_s]), lambda_d + K_F * out["z_next"]))
+        worst_f = max(worst_f, rel_err(dyn.f_c, out["f_c"]))
+        margins = hand_plant.friction_margins(state, dyn.f_c, MU)
+        assert margins.min() >= MARGIN - 1e-6
+        if out["squeeze"].item() > 1e-6:
+            assert abs(margins.min() - MARGIN) < 1e-6
+    record_error("hand_pen", "Theorem 4: (48), (51) on plant", worst, 20)
+    record_error("hand_pen", "fingertip forces vs commanded", worst_f, 20)
+    assert worst < 1e-9 and worst_f < 1e-9
+
+
+def test_massless_object_law_of_the_paper_misses_with_a_real_pen(task, module, plant, tmp_path):
+    """(39)/(45) assume a massless object; derived that way (mass 1e-9 kg) and applied to the
+    20 g pen, (48) fails by more than 1e-2 relative, while the law with the object's inertia
+    holds to 1e-9 (previous test)."""
+    light = dataclasses.replace(task.grasp, mass=1e-9, inertia=1e-12 * np.eye(3))
+    paper = dataclasses.replace(task, name="hand_pen_massless", grasp=light)
+    paper_module = load(generate(paper, tmp_path / paper.name))
+    hand_plant, _ = plant
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for state, u, ud in _consistent_states(task, plant, rng, 5):
+        out, (u_d, ud_d, udd_d, _) = _control(paper_module, state, rng)
+        dyn = hand_plant.solve(state, out["tau"], stabilize=False)
+        w = udd_d + K_V * (ud_d - ud) + K_P * (u_d - u)
+        worst = max(worst, rel_err(_true_udd(task, plant, state, dyn, u, ud), w))
+    assert worst > 1e-2
+
+
+@pytest.fixture(scope="module")
+def pen_run(task, module):
+    return hand_scenario(module, task, pen_figure8(), np.array([0.005, -0.005, 0.05, -0.05, 0.05]),
+                         np.array([0.04]), K_P, K_V, K_F, MU, MARGIN, duration=1.5)
+
+
+def _decay_gaps(log):
+    t, e_r, e_f = log["t"], log["e_r"], log["e_f"]
+    de0 = log["e_rd"][0]
+    pred = np.column_stack([second_order_decay(t, e_r[0, j], de0[j], K_P, K_V)
+                            for j in range(5)])
+    gap = np.abs(e_r - pred).max() / np.abs(e_r[0]).max()
+    force_pred = e_f[1] * np.exp(-K_F * (t - t[1]))[:, None]
+    force_gap = np.abs(e_f[1:] - force_pred[1:]).max() / np.abs(e_f[1]).max()
+    return gap, force_gap
+
+
+def test_pen_errors_decay_as_theorem_4_predicts(task, module, pen_run):
+    """e_r follows s^2 + 20 s + 100 and e_f e^{-k_f t}; the hand about the pen's axis is so
+    light that the 1 ms zero-order hold shows (9 % of the initial error, 0.2 % for the arms):
+    halving the sample time halves the deviation, so it is the sampling, not the model."""
+    gap, force_gap = _decay_gaps(pen_run)
+    fine = hand_scenario(module, task, pen_figure8(),
+                         np.array([0.005, -0.005, 0.05, -0.05, 0.05]), np.array([0.04]),
+                         K_P, K_V, K_F, MU, MARGIN, duration=1.5, dt=5e-4)
+    gap_fine, _ = _decay_gaps(fine)
+    record_error("hand_pen", "e_r vs s^2+20s+100 decay", gap, len(pen_run["t"]))
+    record_error("hand_pen", "e_r vs decay at dt/2", gap_fine, len(fine["t"]))
+    record_error("hand_pen", "e_f vs e^(-k_f t) decay", force_gap, len(pen_run["t"]))
+    assert gap < 0.12 and force_gap < 0.01
+    assert 0.4 < gap_fine / gap < 0.6
+
+
+def test_pen_figure_8_tracks_position_and_force(pen_run):
+    log = pen_run
+    t, e_r = log["t"], log["e_r"]
+    assert np.abs(e_r[t > 1.0]).max() < 2e-3  # rad or m, on a moving figure 8
+    assert np.abs(log["lam"][t > 1.0] - 0.5).max() < 0.01  # N
+    assert log["grasp_residual"].max() < 1e-8 and log["grasp_drift"].max() < 1e-7
+
+
+def test_pen_contact_forces_stay_in_the_friction_cones(pen_run):
+    margins = pen_run["margins"]
+    record_error("hand_pen", "min friction margin [N]", float(margins.min()), len(margins))
+    assert margins.min() >= MARGIN - 1e-6
+    assert np.abs(pen_run["margins"] - pen_run["margins_commanded"]).max() < 1e-6
+
+
+# --- errata of Sec. 5-6 ----------------------------------------------------------------------
+
+
+def test_erratum_45_uses_J_r_and_G_pseudo_inverse(task, module, plant):
+    """(45) prints H~ = J^-1 G^T U^-1 J_r' (a time derivative) and tau_n = J^T G + U^T B (...):
+    for the plane J_r is constant, so the printed H~ vanishes and (47) says nothing, and the
+    printed tau_n adds a 9 x 6 matrix to a 6-vector. With J_r and G^+ (as generated), H~ has
+    full column rank and G J^-T tau_n = Ubar^T B (lambda_d + k_f z), Eq. (50)."""
+    hand_plant, shape = plant
+    state, u, ud = _consistent_states(task, plant, np.random.default_rng(4), 1)[0]
+    out = module["grasp"](q=state.q, qd=state.v)
+    G, U_bar, J = out["G"], out["U_bar"], out["J_hand"]
+    J_r = shape.J_r(u)
+    eps = 1e-6
+    J_r_dot = (shape.J_r(u + eps * ud) - shape.J_r(u - eps * ud)) / (2 * eps)
+    printed = np.linalg.solve(J, G.T @ np.linalg.solve(U_bar, J_r_dot))
+    assert np.abs(printed).max() < 1e-12
+    H_tilde = np.linalg.solve(J, G.T @ np.linalg.solve(U_bar, J_r))
+    assert np.linalg.matrix_rank(H_tilde) == 5
+    B = shape.B(u)
+    force = np.array([0.7])
+    with pytest.raises(ValueError):
+        J.T @ G + U_bar.T @ B @ force  # the printed tau_n does not type-check
+    tau_n = J.T @ np.linalg.pinv(G) @ U_bar.T @ B @ force
+    assert rel_err(G @ np.linalg.solve(J.T, tau_n), U_bar.T @ B @ force) < 1e-12
+    assert rel_err(H_tilde.T @ tau_n, np.zeros(5)) < 1e-12  # tau_n in null(H~^T)
+
+
+def test_erratum_28_needs_P_inverse_with_euler_angles(task, module, plant):
+    """Xdot_s = P^-1 U Y, not U Y (28): the gamma rates are not the angular velocity."""
+    hand_plant, _ = plant
+    state, _, _ = _consistent_states(task, plant, np.random.default_rng(5), 1)[0]
+    eps = 1e-6
+    X = [module["grasp"](q=pin.integrate(hand_plant.hand, state.q, s * eps * state.v),
+                         qd=state.v)["X_s"] for s in (1.0, -1.0)]
+    Xdot = (X[0] - X[1]) / (2 * eps)
+    out = module["grasp"](q=state.q, qd=state.v)
+    assert rel_err(out["U_bar"] @ out["Y"], Xdot) < 1e-7
+    U = np.eye(6)
+    U[:3, 3:] = out["U_bar"][:3, 3:]  # [[1, -(R c_o)x], [0, 1]]
+    assert rel_err(U @ out["Y"], Xdot) > 1e-3
+
+
+def test_erratum_41_42_drop_velocity_product_terms(task, plant):
+    """d/dt (G^T Y) = G^T Y' + G'^T Y: at Y' = 0 the contact points still accelerate by
+    w x (w x R c_i), which (42) leaves out. Pinocchio's classical accelerations at zero
+    free-flyer acceleration (whose centre of mass accelerates by w x v) confirm it."""
+    hand_plant, _ = plant
+    state, _, _ = _consistent_states(task, plant, np.random.default_rng(6), 1)[0]
+    state.vo[3:] = [0.5, -0.3, 0.8]  # a clear angular velocity
+    _, _, drift = hand_plant._points(hand_plant.obj, hand_plant.od, state.qo, state.vo,
+                                     hand_plant.contacts)
+    pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.qo)
+    R = hand_plant.od.oMi[1].rotation
+    w, v = R @ state.vo[3:], R @ state.vo[:3]
+    expected = np.concatenate([np.cross(w, v) + np.cross(w, np.cross(w, R @ c))
+                               for c in task.grasp.contacts])
+    assert np.abs(drift).max() > 1e-3
+    assert rel_err(drift, expected) < 1e-10
