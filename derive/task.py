@@ -28,6 +28,14 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     phi = ["x", "a*x + 0.5", "z", "roll", "pitch", "yaw"]
     domain = { x = [-0.2, 0.2] }       # optional, per parameter (default [-1, 1])
 
+    [grasp]                            # optional: an object held by a hand (grasp.py), 001 Sec. 5
+    fingertips = ["f0_tip", "f1_tip", "f2_tip"]
+    contacts = [[...], ...]            # object frame, origin at the centre of mass
+    normals = [[...], ...]             # inward unit normals at the contacts
+    tool = [0, 0, -0.08]               # the point that follows [surface]
+    mass = 0.02
+    inertia = [ixx, iyy, izz, ixy, ixz, iyz]
+
     [codegen]
     functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 

@@ -229,6 +229,42 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
     return log
 
 
+def plot_hand(log: Log, trajectory: Trajectory, path: str | Path) -> Path:
+    """The pen tip's path on the plane against the figure 8, the errors, the contact force and
+    the friction margins."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = log["t"]
+    u, desired = log["u_true"], np.array([trajectory(tk)[0] for tk in t])
+    fig, axes = plt.subplots(2, 2, figsize=(11, 8))
+    ax = axes[0, 0]
+    ax.plot(1e3 * desired[:, 0], 1e3 * desired[:, 1], "k--", lw=1, label="u_d")
+    ax.plot(1e3 * u[:, 0], 1e3 * u[:, 1], lw=1.2, label="pen tip")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right")
+    ax.set_title("001 Theorem 4: pen tip on the tilted plane")
+    ax = axes[0, 1]
+    ax.semilogy(t, np.abs(log["e_r"]) + 1e-12, lw=1)
+    ax.set_ylabel("|e_r| (x, y [m]; angles [rad])")
+    ax = axes[1, 0]
+    ax.plot(t, log["lam"], lw=1.2, label="λ (plane)")
+    ax.plot(t, log["lambda_d"], "k--", lw=1, label="λ_d")
+    ax.plot(t, log["squeeze"], lw=1.2, label="internal squeeze s")
+    ax.set_ylabel("force [N]")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper right")
+    ax = axes[1, 1]
+    ax.plot(t, log["margins"], lw=1.2)
+    ax.set_ylabel("μ f_n − |f_t| per finger [N]")
+    ax.set_xlabel("t [s]")
+    return _save(fig, path)
+
+
 __all__ = ["HAND_REFERENCE_Q", "cole_scenario", "figure8_trajectory", "hand_scenario",
-           "peg_trajectory", "pen_figure8", "plot_cole", "second_order_decay",
+           "peg_trajectory", "pen_figure8", "plot_cole", "plot_hand", "second_order_decay",
            "sphere_trajectory"]

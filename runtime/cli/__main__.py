@@ -118,6 +118,19 @@ def _surface_demos(root: Path, out: Path) -> None:
               f"{np.abs(e_r[t > 1.0]).max():.1e}; identities (19) "
               f"{log['motion_identity'].max():.1e}, (23) {log['force_identity'].max():.1e}")
     print(f"constraint surfaces -> {plot_cole(logs, out / 'cole_001.png')}")
+    from hybridgen.runtime.surface_demos import hand_scenario, pen_figure8, plot_hand
+
+    task = load_task(root / "tasks" / "hand_pen.toml")
+    trajectory = pen_figure8()
+    log = hand_scenario(load(root / "generated" / "hand_pen"), task, trajectory,
+                        np.array([0.005, -0.005, 0.05, -0.05, 0.05]), np.array([0.04]),
+                        k_p, k_v, k_f, duration=3.0)
+    t = log["t"]
+    late = t > 1.0
+    print(f"hand_pen: |e_r| after 1 s {np.abs(log['e_r'][late]).max():.1e}; |lambda - 0.5 N| "
+          f"after 1 s {np.abs(log['lam'][late] - 0.5).max():.1e} N; friction margin min "
+          f"{log['margins'].min():.3f} N (target 0.2 N), squeeze {log['squeeze'].min():.2f}-"
+          f"{log['squeeze'].max():.2f} N -> {plot_hand(log, trajectory, out / 'hand_001.png')}")
 
 
 def _contact_demos(root: Path, out: Path) -> None:
