@@ -306,12 +306,12 @@ def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
 # --- derived quantities as casadi.Function -----------------------------------------------------
 
 
-def _symbols(robot: Robot, *names: str) -> list[cs.SX]:
+def robot_symbols(robot: Robot, *names: str) -> list[cs.SX]:
     sizes = {"q": robot.nq, "qd": robot.nv, "qdd": robot.nv}
     return [cs.SX.sym(n, sizes[n]) for n in names]
 
 
-def _function(name: str, inputs: dict[str, cs.SX], outputs: dict[str, cs.SX]) -> cs.Function:
+def make_function(name: str, inputs: dict[str, cs.SX], outputs: dict[str, cs.SX]) -> cs.Function:
     """A casadi.Function with dense outputs (fixed layouts for the typed C interface)."""
     return cs.Function(
         name,
@@ -330,7 +330,7 @@ def dynamics_function(robot: Robot) -> cs.Function:
     g: gravity torque; oMf: homogeneous pose of the operational frame; J: frame Jacobian,
     LOCAL_WORLD_ALIGNED, linear rows first; Jdot_qd = J' qd in the same frame.
     """
-    q, qd = _symbols(robot, "q", "qd")
+    q, qd = robot_symbols(robot, "q", "qd")
     sym = SymbolicRobot(robot, q)
     v = sym.velocities(qd)
     outputs = {
@@ -341,14 +341,14 @@ def dynamics_function(robot: Robot) -> cs.Function:
         "J": sym.frame_jacobian(),
         "Jdot_qd": sym.frame_jdot_qd(qd, v=v),
     }
-    return _function("dynamics", {"q": q, "qd": qd}, outputs)
+    return make_function("dynamics", {"q": q, "qd": qd}, outputs)
 
 
 def inverse_dynamics_function(robot: Robot) -> cs.Function:
     """inverse_dynamics(q[nq], qd[nv], qdd[nv]) -> tau[nv] = M qdd + h (RNEA, pinocchio.rnea)."""
-    q, qd, qdd = _symbols(robot, "q", "qd", "qdd")
+    q, qd, qdd = robot_symbols(robot, "q", "qd", "qdd")
     tau = SymbolicRobot(robot, q).rnea(qd, qdd)
-    return _function("inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd}, {"tau": tau})
+    return make_function("inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd}, {"tau": tau})
 
 
 def coriolis_matrix(sym: SymbolicRobot, qd: cs.SX, M: cs.SX | None = None) -> cs.SX:
@@ -368,10 +368,10 @@ def coriolis_matrix(sym: SymbolicRobot, qd: cs.SX, M: cs.SX | None = None) -> cs
 def coriolis_function(robot: Robot) -> cs.Function:
     """coriolis(q[nq], qd[nv]) -> (C[nv x nv], Mdot[nv x nv]): Christoffel-form Coriolis matrix
     and dM/dt along qd (Mdot = C + C^T)."""
-    q, qd = _symbols(robot, "q", "qd")
+    q, qd = robot_symbols(robot, "q", "qd")
     sym = SymbolicRobot(robot, q)
     C = coriolis_matrix(sym, qd)
-    return _function("coriolis", {"q": q, "qd": qd}, {"C": C, "Mdot": C + C.T})
+    return make_function("coriolis", {"q": q, "qd": qd}, {"C": C, "Mdot": C + C.T})
 
 
 def rpy_from_rotation(R: cs.SX) -> cs.SX:
@@ -413,14 +413,15 @@ def euler_pose_function(robot: Robot) -> cs.Function:
     P = blockdiag(1, E(gamma)) maps Xdot to the LOCAL_WORLD_ALIGNED twist, Y = P Xdot (papers 001,
     003); J_A = P^-1 J the analytical Jacobian, Xdot = J_A qd. Singular at pitch = +-pi/2.
     """
-    (q,) = _symbols(robot, "q")
+    (q,) = robot_symbols(robot, "q")
     sym = SymbolicRobot(robot, q)
     oMf = sym.frame_placement()
     gamma = rpy_from_rotation(oMf.R)
     P = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix(gamma))
     Pinv = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix_inverse(gamma))
     J_A = cs.mtimes(Pinv, sym.frame_jacobian())
-    return _function("euler_pose", {"q": q}, {"X": cs.vertcat(oMf.p, gamma), "P": P, "J_A": J_A})
+    return make_function("euler_pose", {"q": q},
+                         {"X": cs.vertcat(oMf.p, gamma), "P": P, "J_A": J_A})
 
 
 def torque_regressor(sym: SymbolicRobot, qd: cs.SX, qdd: cs.SX) -> cs.SX:
@@ -441,9 +442,9 @@ def torque_regressor(sym: SymbolicRobot, qd: cs.SX, qdd: cs.SX) -> cs.SX:
 def regressor_function(robot: Robot) -> cs.Function:
     """regressor(q[nq], qd[nv], qdd[nv]) -> Y[nv x 10 nv]
     (pinocchio.computeJointTorqueRegressor)."""
-    q, qd, qdd = _symbols(robot, "q", "qd", "qdd")
+    q, qd, qdd = robot_symbols(robot, "q", "qd", "qdd")
     Y = torque_regressor(SymbolicRobot(robot, q), qd, qdd)
-    return _function("regressor", {"q": q, "qd": qd, "qdd": qdd}, {"Y": Y})
+    return make_function("regressor", {"q": q, "qd": qd, "qdd": qdd}, {"Y": Y})
 
 
 DERIVATIONS = {

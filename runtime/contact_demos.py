@@ -284,7 +284,7 @@ def plot_rod(logs: dict[str, Log], path: str | Path, title: str) -> Path:
         ax.set_ylabel("power [W]")
         ax.set_xlabel("t [s]")
         ax.legend(loc="upper right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def plot_push(logs: dict[str, Log], path: str | Path, title: str) -> Path:
@@ -309,10 +309,11 @@ def plot_push(logs: dict[str, Log], path: str | Path, title: str) -> Path:
     axes[2].set_xlabel("t [s]")
     for ax in axes:
         ax.legend(loc="upper right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
-def _save(fig: Any, path: str | Path) -> Path:
+def save_figure(fig: Any, path: str | Path) -> Path:
+    """Lay out, write (PNG, 110 dpi, parent folders created) and close a matplotlib figure."""
     import matplotlib.pyplot as plt
 
     fig.tight_layout()
@@ -323,4 +324,5 @@ def _save(fig: Any, path: str | Path) -> Path:
     return path
 
 
-__all__ = ["Log", "PANDA_READY", "plot_push", "plot_rod", "push_scenario", "rod_scenario"]
+__all__ = ["Log", "PANDA_READY", "plot_push", "plot_rod", "push_scenario", "rod_scenario",
+           "save_figure"]

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from ..derive.task import Task
-from .contact_demos import Log, _save
+from .contact_demos import Log, save_figure
 from .module import GeneratedModule
 from .surface_plant import SurfacePlant, SurfaceState, simulate
 
@@ -143,7 +143,7 @@ def plot_cole(logs: dict[str, tuple[Log, float, float, float]], path: str | Path
         ax.set_ylabel("e_f = λ_d − λ")
         ax.set_xlabel("t [s]")
         ax.legend(loc="upper right")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 
@@ -188,6 +188,8 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
     q0, qo0 = plant.place(shape.phi(u0), HAND_REFERENCE_Q)
     state0 = HandState(q0, np.zeros(real.robot.nv), qo0, np.zeros(6))
     fn = module["hand_control"]
+    gauss_newton = "u_guess" in [p.name for p in fn.inputs]
+    last_u = [u0.copy()]
     log = Log()
     z = np.asarray(z0, dtype=float).copy()
     last: dict[str, float] = {}
@@ -197,11 +199,12 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         u_d, ud_d, udd_d, lambda_d = trajectory(t)
         f_s = last.get("f_s", float((lambda_d + k_f * z)[0]))
         f_meas = np.concatenate([plant.n * f_s, np.zeros(3)])
-        out = fn(q=x.q, qd=x.v, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
+        extra = {"u_guess": last_u[0]} if gauss_newton else {}
+        out = fn(q=x.q, qd=x.v, **extra, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
                  f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
                  k_f=np.array([k_f]), dt=np.array([dt]), mu=np.array([mu]),
                  margin=np.array([margin]), s_max=np.array([s_max]))
-        z = out["z_next"]
+        z, last_u[0] = out["z_next"], out["u"]
         dyn = plant.solve(x, out["tau"], stabilize=False)
         last["f_s"] = dyn.f_s
         X, J_A, JAdot_vo, _ = tool.kinematics(x.qo, x.vo)
@@ -262,7 +265,7 @@ def plot_hand(log: Log, trajectory: Trajectory, path: str | Path) -> Path:
     ax.plot(t, log["margins"], lw=1.2)
     ax.set_ylabel("μ f_n − |f_t| per finger [N]")
     ax.set_xlabel("t [s]")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 __all__ = ["HAND_REFERENCE_Q", "cole_scenario", "figure8_trajectory", "hand_scenario",

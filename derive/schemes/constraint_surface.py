@@ -28,8 +28,8 @@ from ..linalg import Cholesky, householder_complement, min_ratio
 from ..ports import Port
 from ..robot import (
     SymbolicRobot,
-    _function,
-    _symbols,
+    make_function,
+    robot_symbols,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
@@ -42,7 +42,7 @@ if TYPE_CHECKING:
 GAUSS_NEWTON_ITERATIONS = 10
 
 
-def _spec(task: Task) -> SurfaceSpec:
+def surface_spec(task: Task) -> SurfaceSpec:
     if task.surface is None:
         raise ValueError(f"task '{task.name}' has no [surface] table")
     return task.surface
@@ -52,7 +52,7 @@ class _Pose:
     """X(q), J = dX/dq (m x nv), J' q' and P^T (maps the LWA wrench to the X-dual force)."""
 
     def __init__(self, task: Task, q: cs.SX, qd: cs.SX):
-        spec = _spec(task)
+        spec = surface_spec(task)
         sym = SymbolicRobot(task.robot, q)
         oMf = sym.frame_placement()
         J6 = sym.frame_jacobian()
@@ -70,7 +70,7 @@ class _Pose:
         self.sym = sym
 
 
-def _surface_terms(spec: SurfaceSpec, u: cs.SX, u_dot: cs.SX) -> tuple[cs.SX, ...]:
+def surface_terms(spec: SurfaceSpec, u: cs.SX, u_dot: cs.SX) -> tuple[cs.SX, ...]:
     """phi (m), J_r (m x r), J_r' u' (m), B (m x (m - r)) at the (possibly non-symbolic) u."""
     us, uds = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
     phi = matrix_to_casadi(spec.phi, spec.u, us)
@@ -81,7 +81,7 @@ def _surface_terms(spec: SurfaceSpec, u: cs.SX, u_dot: cs.SX) -> tuple[cs.SX, ..
     return tuple(terms(u, u_dot))
 
 
-def _coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.SX:
+def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.SX:
     """u with phi(u) = X: the closed-form inverse, or GAUSS_NEWTON_ITERATIONS steps
     u <- u + (J_r^T J_r)^-1 J_r^T (X - phi(u)) from ``u_guess``."""
     if spec.inverse is not None:
@@ -97,8 +97,8 @@ def _coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.SX:
     return u
 
 
-def _inputs_u(task: Task) -> tuple[dict[str, cs.SX], cs.SX | None]:
-    spec = _spec(task)
+def guess_input(task: Task) -> tuple[dict[str, cs.SX], cs.SX | None]:
+    spec = surface_spec(task)
     if spec.inverse is not None:
         return {}, None
     u_guess = cs.SX.sym("u_guess", spec.r)
@@ -108,36 +108,36 @@ def _inputs_u(task: Task) -> tuple[dict[str, cs.SX], cs.SX | None]:
 def surface_function(task: Task) -> cs.Function:
     """surface(u[r], u_dot[r]) -> (phi[m], J_r[m x r], Jr_dot_ud[m], B[m x (m - r)]),
     Eqs. (1), (2), (7), (8)."""
-    spec = _spec(task)
+    spec = surface_spec(task)
     u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
-    phi, J_r, Jr_dot_ud, B = _surface_terms(spec, u, u_dot)
-    return _function("surface", {"u": u, "u_dot": u_dot},
+    phi, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
+    return make_function("surface", {"u": u, "u_dot": u_dot},
                      {"phi": phi, "J_r": J_r, "Jr_dot_ud": Jr_dot_ud, "B": B})
 
 
 def surface_coordinates_function(task: Task) -> cs.Function:
     """surface_coordinates(q, qd[, u_guess]) -> (u, u_dot, X, residual): u(X(q)),
     u' = (J_r^T J_r)^-1 J_r^T J q' and |X - phi(u)| (0 on the surface)."""
-    spec = _spec(task)
-    q, qd = _symbols(task.robot, "q", "qd")
+    spec = surface_spec(task)
+    q, qd = robot_symbols(task.robot, "q", "qd")
     pose = _Pose(task, q, qd)
-    extra, u_guess = _inputs_u(task)
-    u = _coordinates(spec, pose.X, u_guess)
-    phi, J_r, _, _ = _surface_terms(spec, u, cs.SX.zeros(spec.r))
+    extra, u_guess = guess_input(task)
+    u = solve_coordinates(spec, pose.X, u_guess)
+    phi, J_r, _, _ = surface_terms(spec, u, cs.SX.zeros(spec.r))
     u_dot = Cholesky(cs.mtimes(J_r.T, J_r)).solve(cs.mtimes(J_r.T, cs.mtimes(pose.J, qd)))
-    return _function("surface_coordinates", {"q": q, "qd": qd, **extra},
+    return make_function("surface_coordinates", {"q": q, "qd": qd, **extra},
                      {"u": u, "u_dot": u_dot, "X": pose.X,
                       "residual": cs.norm_2(pose.X - phi)})
 
 
 def _dynamics_terms(task: Task, q: cs.SX, qd: cs.SX, u: cs.SX, u_dot: cs.SX):
     """M, H = J^-1 J_r (14), N_cal (13), J, B, J^-1 via Cholesky of J J^T, and the pivot."""
-    spec = _spec(task)
+    spec = surface_spec(task)
     pose = _Pose(task, q, qd)
     sym = pose.sym
     M = sym.crba()
     N = sym.rnea(qd, None, gravity=True)
-    _, J_r, Jr_dot_ud, B = _surface_terms(spec, u, u_dot)
+    _, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
     JJt = Cholesky(cs.mtimes(pose.J, pose.J.T))
 
     def J_inv(x: cs.SX) -> cs.SX:
@@ -151,14 +151,14 @@ def _dynamics_terms(task: Task, q: cs.SX, qd: cs.SX, u: cs.SX, u_dot: cs.SX):
 def surface_dynamics_function(task: Task) -> cs.Function:
     """surface_dynamics(q, qd, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda): Eqs. (13)-(15),
     M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m system)."""
-    spec = _spec(task)
-    q, qd = _symbols(task.robot, "q", "qd")
+    spec = surface_spec(task)
+    q, qd = robot_symbols(task.robot, "q", "qd")
     u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
     tau = cs.SX.sym("tau", task.robot.nv)
     pose, M, H, N_cal, B, _, _ = _dynamics_terms(task, q, qd, u, u_dot)
     A = cs.horzcat(cs.mtimes(M, H), cs.mtimes(pose.J.T, B))
     x = cs.solve(A, tau - N_cal)
-    return _function("surface_dynamics", {"q": q, "qd": qd, "u": u, "u_dot": u_dot, "tau": tau},
+    return make_function("surface_dynamics", {"q": q, "qd": qd, "u": u, "u_dot": u_dot, "tau": tau},
                      {"H": H, "N_cal": N_cal, "u_ddot": x[:spec.r], "lambda": x[spec.r:]})
 
 
@@ -172,18 +172,18 @@ def cole_control_function(task: Task) -> cs.Function:
     (LWA at the frame, robot on surface). With an exact model: e_r'' + k_v e_r' + k_p e_r = 0 (19)
     and e_f + k_f int e_f = 0 (23).
     """
-    spec = _spec(task)
+    spec = surface_spec(task)
     robot = task.robot
     r, k = spec.r, spec.m - spec.r
-    q, qd = _symbols(robot, "q", "qd")
-    extra, u_guess = _inputs_u(task)
+    q, qd = robot_symbols(robot, "q", "qd")
+    extra, u_guess = guess_input(task)
     u_d, ud_d, udd_d = (cs.SX.sym(n, r) for n in ("u_d", "ud_d", "udd_d"))
     lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
     f_meas = cs.SX.sym("f_meas", 6 if spec.space == "pose" else 3)
     k_p, k_v, k_f, dt = (cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt"))
     pose0 = _Pose(task, q, qd)
-    u = _coordinates(spec, pose0.X, u_guess)
-    phi, J_r0, _, _ = _surface_terms(spec, u, cs.SX.zeros(r))
+    u = solve_coordinates(spec, pose0.X, u_guess)
+    phi, J_r0, _, _ = surface_terms(spec, u, cs.SX.zeros(r))
     G = Cholesky(cs.mtimes(J_r0.T, J_r0))
     u_dot = G.solve(cs.mtimes(J_r0.T, cs.mtimes(pose0.J, qd)))
     pose, M, H, N_cal, B, _, pivot = _dynamics_terms(task, q, qd, u, u_dot)
@@ -194,7 +194,7 @@ def cole_control_function(task: Task) -> cs.Function:
     z_next = z + dt * e_f
     tau = (cs.mtimes(M, cs.mtimes(H, udd_d + k_v * e_rd + k_p * e_r)) + N_cal
            + cs.mtimes(pose.J.T, cs.mtimes(B, lambda_d + k_f * z_next)))
-    return _function(
+    return make_function(
         "cole_control",
         {"q": q, "qd": qd, **extra, "u_d": u_d, "ud_d": ud_d, "udd_d": udd_d,
          "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,

@@ -36,7 +36,7 @@ from ..projections import (
     omega_m_bar,
     omega_m_bar_general,
 )
-from ..robot import SymbolicRobot, _function, _symbols, operational_space
+from ..robot import SymbolicRobot, make_function, operational_space, robot_symbols
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -57,7 +57,7 @@ def complement_function(task: Task) -> cs.Function:
     reciprocal complement of range N (Householder QR), for N supplied at run time."""
     r = _rank(task)
     N = _mat("N", 6, r)
-    return _function("complement", {"N": N}, {"T": householder_complement(N)})
+    return make_function("complement", {"N": N}, {"T": householder_complement(N)})
 
 
 def projections_function(task: Task) -> cs.Function:
@@ -72,7 +72,7 @@ def projections_function(task: Task) -> cs.Function:
     Om, p3 = omega_m(T, B_chol.inverse())
     Omb, p4 = omega_m_bar(N, B)
     pivot = min_ratio(A_chol.pivot_ratio, B_chol.pivot_ratio, p1, p2, p3, p4)
-    return _function(
+    return make_function(
         "projections", {"N": N, "T": T, "A": A, "B": B},
         {"Omega_f": Of, "Omega_f_bar": Ofb, "Omega_m": Om, "Omega_m_bar": Omb,
          "pivot_ratio": pivot},
@@ -85,7 +85,7 @@ def projections_general_function(task: Task) -> cs.Function:
     r = _rank(task)
     N, T = _mat("N", 6, r), _mat("T", 6, 6 - r)
     Np, Tp = _mat("N_prime", 6, 6 - r), _mat("T_prime", 6, r)
-    return _function(
+    return make_function(
         "projections_general", {"N": N, "T": T, "N_prime": Np, "T_prime": Tp},
         {"Omega_f_bar_3": omega_f_bar_general(T, Np),
          "Omega_m_bar_4": omega_m_bar_general(N, Tp)},
@@ -104,7 +104,7 @@ def contact_function(task: Task) -> cs.Function:
     """
     assert task.contact is not None
     robot = task.robot
-    q, qd = _symbols(robot, "q", "qd")
+    q, qd = robot_symbols(robot, "q", "qd")
     v_e = cs.SX.sym("v_e", 6)
     sym = SymbolicRobot(robot, q)
     oMf = sym.frame_placement()
@@ -114,7 +114,7 @@ def contact_function(task: Task) -> cs.Function:
     Ndot = cs.reshape(cs.jtimes(cs.vec(N), q, qdot), N.shape)
     gram = Cholesky(cs.mtimes(N.T, N))
     Tdot_beta = -cs.mtimes(N, gram.solve(cs.mtimes(Ndot.T, theta)))
-    return _function("contact", {"q": q, "qd": qd, "v_e": v_e},
+    return make_function("contact", {"q": q, "qd": qd, "v_e": v_e},
                      {"N": N, "T": T, "Tdot_beta": Tdot_beta, "theta": theta})
 
 
@@ -129,7 +129,7 @@ def contact_dynamics_function(task: Task) -> cs.Function:
     f_c (20) = Omega_f(Lambda_rel) (Lambda_rel Lambda_0^-1 f'). Joint torques tau = J^T f.
     """
     r = _rank(task)
-    q, qd = _symbols(task.robot, "q", "qd")
+    q, qd = robot_symbols(task.robot, "q", "qd")
     f, Tdb, b_e = cs.SX.sym("f", 6), cs.SX.sym("Tdot_beta", 6), cs.SX.sym("b_e", 6)
     N, T, Phi_e = _mat("N", 6, r), _mat("T", 6, 6 - r), _mat("Phi_e", 6, 6)
     osp = operational_space(SymbolicRobot(task.robot, q), qd)
@@ -148,7 +148,7 @@ def contact_dynamics_function(task: Task) -> cs.Function:
     theta_dot_prime = cs.mtimes(Lambda_rel_inv, cs.mtimes(Ofb, y))
     f_c = cs.mtimes(Of, y)
     pivot = min_ratio(osp.pivot_ratio, rel.pivot_ratio, KT.pivot_ratio, KN.pivot_ratio, p1, p2)
-    return _function(
+    return make_function(
         "contact_dynamics",
         {"q": q, "qd": qd, "f": f, "N": N, "T": T, "Tdot_beta": Tdb, "Phi_e": Phi_e, "b_e": b_e},
         {"Lambda_0": osp.Lambda_0, "mu_p": osp.mu_p, "Lambda_rel": Lambda_rel,
@@ -170,7 +170,7 @@ def decoupled_control_function(task: Task) -> cs.Function:
     """
     r = _rank(task)
     robot = task.robot
-    q, qd = _symbols(robot, "q", "qd")
+    q, qd = robot_symbols(robot, "q", "qd")
     N, T = _mat("N", 6, r), _mat("T", 6, 6 - r)
     Tdb, b_e = cs.SX.sym("Tdot_beta", 6), cs.SX.sym("b_e", 6)
     Phi_e, A, B = _mat("Phi_e", 6, 6), _mat("A", 6, 6), _mat("B", 6, 6)
@@ -187,7 +187,7 @@ def decoupled_control_function(task: Task) -> cs.Function:
     f = cs.mtimes(osp.Lambda_0, accel) + f_ccomm + osp.mu_p
     tau = cs.mtimes(osp.J.T, f) + osp.null_space_torque(tau_0)
     pivot = min_ratio(osp.pivot_ratio, KN.pivot_ratio, KT.pivot_ratio)
-    return _function(
+    return make_function(
         "decoupled_control",
         {"q": q, "qd": qd, "N": N, "T": T, "Tdot_beta": Tdb, "Phi_e": Phi_e, "b_e": b_e,
          "A": A, "B": B, "theta_dot_u": theta_dot_u, "f_cu": f_cu, "tau_0": tau_0},
@@ -218,7 +218,7 @@ def force_loop_function(task: Task) -> cs.Function:
     e = alpha_d - alpha_meas
     z_next = z + dt * e
     f_cu = cs.mtimes(N, alpha_d + k_p * e + k_i * z_next)
-    return _function(
+    return make_function(
         "force_loop",
         {"f_meas": f_meas, "theta": theta, "N": N, "Lambda_0o": L0o, "alpha_d": alpha_d,
          "z": z, "k_p": k_p, "k_i": k_i, "dt": dt},

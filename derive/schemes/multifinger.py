@@ -43,15 +43,15 @@ from ..linalg import Cholesky, min_ratio
 from ..ports import Port
 from ..robot import (
     SymbolicRobot,
-    _function,
-    _symbols,
+    make_function,
+    robot_symbols,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
 )
 from ..spatial import skew
 from .constraint_surface import PORTS as SURFACE_PORTS
-from .constraint_surface import _coordinates, _inputs_u, _spec, _surface_terms
+from .constraint_surface import guess_input, solve_coordinates, surface_spec, surface_terms
 
 if TYPE_CHECKING:
     from ..grasp import GraspSpec
@@ -77,7 +77,7 @@ class _Grasp:
     """The hand and the grasped object at the measured q, qd (see the module docstring)."""
 
     def __init__(self, task: Task, q: cs.SX, qd: cs.SX):
-        spec, grasp = _spec(task), _grasp(task)
+        grasp = _grasp(task)
         sym = SymbolicRobot(task.robot, q)
         v = sym.velocities(qd)
         tips = [sym.frame_placement(fid).p for fid in grasp.frame_ids]
@@ -116,14 +116,13 @@ class _Grasp:
         self.residual = cs.mmax(cs.vertcat(*[cs.norm_2(tips[i] - x_o - arms[i])
                                              for i in range(len(tips))]))
         self.sym, self.v = sym, v
-        self.surface = spec
 
 
 def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs.SX, cs.SX]:
     """u, u' and J_r at the measured object pose."""
-    spec = _spec(task)
-    u = _coordinates(spec, g.X_s, u_guess)
-    _, J_r, _, _ = _surface_terms(spec, u, cs.SX.zeros(spec.r))
+    spec = surface_spec(task)
+    u = solve_coordinates(spec, g.X_s, u_guess)
+    _, J_r, _, _ = surface_terms(spec, u, cs.SX.zeros(spec.r))
     K = Cholesky(cs.mtimes(J_r.T, J_r))
     u_dot = K.solve(cs.mtimes(J_r.T, cs.mtimes(g.U_bar, g.Y)))
     return u, u_dot, K.pivot_ratio
@@ -132,11 +131,11 @@ def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs
 def grasp_function(task: Task) -> cs.Function:
     """grasp(q, qd[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual):
     Eqs. (28)-(32) at the measured hand state."""
-    q, qd = _symbols(task.robot, "q", "qd")
-    extra, u_guess = _inputs_u(task)
+    q, qd = robot_symbols(task.robot, "q", "qd")
+    extra, u_guess = guess_input(task)
     g = _Grasp(task, q, qd)
     u, u_dot, _ = _measured_u(task, g, u_guess)
-    return _function("grasp", {"q": q, "qd": qd, **extra},
+    return make_function("grasp", {"q": q, "qd": qd, **extra},
                      {"G": g.G, "U_bar": g.U_bar, "J_hand": g.J, "X_s": g.X_s, "Y": g.Y,
                       "u": u, "u_dot": u_dot, "grasp_residual": g.residual})
 
@@ -159,11 +158,11 @@ def hand_control_function(task: Task) -> cs.Function:
     coefficient of the fingertips; margin: the smallest mu f_n - |f_t| wanted (N); s_max: the
     largest squeeze allowed (N); margins (m): mu f_n - |f_t| of the commanded contact forces.
     """
-    spec, grasp = _spec(task), _grasp(task)
+    spec, grasp = surface_spec(task), _grasp(task)
     robot = task.robot
     r, k = spec.r, spec.m - spec.r
-    q, qd = _symbols(robot, "q", "qd")
-    extra, u_guess = _inputs_u(task)
+    q, qd = robot_symbols(robot, "q", "qd")
+    extra, u_guess = guess_input(task)
     u_d, ud_d, udd_d = (cs.SX.sym(n, r) for n in ("u_d", "ud_d", "udd_d"))
     lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
     f_meas = cs.SX.sym("f_meas", 6)
@@ -171,7 +170,7 @@ def hand_control_function(task: Task) -> cs.Function:
         cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt", "mu", "margin", "s_max"))
     g = _Grasp(task, q, qd)
     u, u_dot, p_u = _measured_u(task, g, u_guess)
-    _, J_r, Jr_dot_ud, B = _surface_terms(spec, u, u_dot)
+    _, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
     e_r, e_f = u_d - u, lambda_d - lam
@@ -200,7 +199,7 @@ def hand_control_function(task: Task) -> cs.Function:
     M = sym.crba()
     N = sym.rnea(qd, None, gravity=True, v=g.v)
     tau = cs.mtimes(M, qdd) + N + cs.mtimes(g.J.T, f_c)
-    return _function(
+    return make_function(
         "hand_control",
         {"q": q, "qd": qd, **extra, "u_d": u_d, "ud_d": ud_d, "udd_d": udd_d,
          "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,

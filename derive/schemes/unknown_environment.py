@@ -27,7 +27,7 @@ import casadi as cs
 from ..linalg import Cholesky, min_ratio
 from ..ports import Port
 from ..projections import special_basis
-from ..robot import SymbolicRobot, _function, _symbols, operational_space
+from ..robot import SymbolicRobot, make_function, operational_space, robot_symbols
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -47,7 +47,7 @@ def special_basis_function(task: Task) -> cs.Function:
     Phi = cs.SX.sym("Phi_r", 6, 6)
     chol = Cholesky(Phi)
     T1, S2, pivot = special_basis(S1, T2, Phi, chol.inverse())
-    return _function("special_basis", {"S1": S1, "T2": T2, "Phi_r": Phi},
+    return make_function("special_basis", {"S1": S1, "T2": T2, "Phi_r": Phi},
                      {"T1": T1, "S2": S2, "pivot_ratio": min_ratio(chol.pivot_ratio, pivot)})
 
 
@@ -73,7 +73,7 @@ def unknown_env_contact_function(task: Task) -> cs.Function:
     f2_c = K.solve(cs.mtimes(Phi22, f2_r) + b2_r - cs.mtimes(T2.T, b_e) - cs.mtimes(T2.T, b_c))
     a1_r = cs.mtimes(Phi11, f1_r) + b1_r
     a2_r = cs.mtimes(Phi22, f2_r - f2_c) + b2_r
-    return _function(
+    return make_function(
         "unknown_env_contact",
         {"S1": S1, "T2": T2, "Phi_r": Phi_r, "b_r": b_r, "f_r": f_r, "Phi_e": Phi_e,
          "b_e": b_e, "b_c": b_c},
@@ -93,7 +93,7 @@ def unknown_env_control_function(task: Task) -> cs.Function:
     """
     S1, T2 = _dims(task)
     robot = task.robot
-    q, qd = _symbols(robot, "q", "qd")
+    q, qd = robot_symbols(robot, "q", "qd")
     d = T2.shape[1]
     u_m, u_f = cs.SX.sym("u_m", 6 - d), cs.SX.sym("u_f", d)
     tau_0 = cs.SX.sym("tau_0", robot.nv)
@@ -101,7 +101,7 @@ def unknown_env_control_function(task: Task) -> cs.Function:
     T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.Lambda_0)
     f_r = cs.mtimes(osp.Lambda_0, cs.mtimes(S1, u_m)) + osp.mu_p + cs.mtimes(T2, u_f)
     tau = cs.mtimes(osp.J.T, f_r) + osp.null_space_torque(tau_0)
-    return _function(
+    return make_function(
         "unknown_env_control",
         {"q": q, "qd": qd, "S1": S1, "T2": T2, "u_m": u_m, "u_f": u_f, "tau_0": tau_0},
         {"tau": tau, "f_r": f_r, "Phi_r": osp.Lambda_inv,

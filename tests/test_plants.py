@@ -1,0 +1,102 @@
+"""The simulation plants (runtime/contact_plant.py, surface_plant.py, hand_plant.py) on their
+own: with zero torque and no damping the constrained systems are conservative, so their total
+energy (Pinocchio's kinetic and potential energies, plus the environment's spring) must stay
+constant, and the constraints must hold."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from hybridgen.derive.task import load_task
+from hybridgen.runtime.contact_demos import PANDA_READY
+from hybridgen.runtime.contact_plant import (
+    ContactPlant,
+    PlantState,
+    TranslatingEnvironment,
+    Vertex,
+    simulate,
+)
+from hybridgen.runtime.hand_plant import HandPlant, HandState
+from hybridgen.runtime.hand_plant import simulate as simulate_hand
+from hybridgen.runtime.surface_demos import HAND_REFERENCE_Q
+from hybridgen.runtime.surface_plant import SurfacePlant, SurfaceState
+from hybridgen.runtime.surface_plant import simulate as simulate_surface
+
+from conftest import record_error
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _energy(model: pin.Model, q: np.ndarray, v: np.ndarray) -> float:
+    data = model.createData()
+    return float(pin.computeKineticEnergy(model, data, q, v)
+                 + pin.computePotentialEnergy(model, data, q))
+
+
+def test_contact_plant_conserves_energy_with_a_moving_fixture():
+    task = load_task(ROOT / "tasks" / "panda_rod.toml")
+    model = task.robot.model
+    env = TranslatingEnvironment(2.0, 400.0, 0.0, [1.0, 0.0, 0.3])
+    vertices = [Vertex(p, n) for p, n in zip(task.contact.positions, task.contact.normals,
+                                             strict=True)]
+    state0 = PlantState(PANDA_READY.copy(), np.zeros(7), 0.01, 0.0)
+    plant = ContactPlant(model, task.robot.frame, vertices, state0, env)
+    samples = simulate(plant, lambda t, x: np.zeros(7), state0, 1e-3, 0.3)
+
+    def total(x: PlantState) -> float:
+        return (_energy(model, x.q, x.v) + 0.5 * env.stiffness * x.s**2
+                + 0.5 * env.mass * x.sd**2)
+
+    energies = np.array([total(x) for _, x in samples])
+    drift = float(np.abs(energies - energies[0]).max())
+    kinetic = max(float(pin.computeKineticEnergy(model, model.createData(), x.q, x.v))
+                  for _, x in samples)
+    record_error("panda_rod", "plant energy drift / max KE", drift / kinetic, len(samples))
+    assert kinetic > 0.05  # the arm does fall along the faces
+    assert drift < 1e-5 * kinetic
+    assert max(np.abs(plant.gaps(t, x)).max() for t, x in samples) < 1e-8
+
+
+def test_surface_plant_conserves_kinetic_energy_without_gravity():
+    """Gravity off, tau = 0, a start moving along the frictionless surface: the constraint
+    does no work, so the kinetic energy stays constant."""
+    task = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    model = task.robot.model.copy()
+    model.gravity = pin.Motion.Zero()
+    data = model.createData()
+    plant = SurfacePlant(model, task.robot.frame, task.surface)
+    u0, ud0 = np.zeros(3), np.array([0.4, -0.3, 0.5])
+    q0 = plant.place(u0, np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]))
+    _, J_A, _, _ = plant.kinematics(q0, np.zeros(6))
+    v0 = np.linalg.solve(J_A, plant.J_r(u0) @ ud0)
+    states = simulate_surface(plant, lambda t, x: np.zeros(6), SurfaceState(q0, v0, u0, ud0),
+                              1e-3, 0.5)
+    kinetic = np.array([pin.computeKineticEnergy(model, data, x.q, x.v) for x in states])
+    drift = float(np.abs(kinetic - kinetic[0]).max() / kinetic[0])
+    record_error("ur5_sphere", "plant kinetic energy drift", drift, len(states))
+    assert drift < 1e-6
+    assert np.abs(states[-1].u - u0).max() > 0.1  # it did move along the surface
+    assert max(np.linalg.norm(plant.error(x)) for x in states) < 1e-8
+
+
+def test_hand_plant_conserves_energy():
+    task = load_task(ROOT / "tasks" / "hand_pen.toml")
+    shape = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
+    plant = HandPlant(task.robot.model, task.grasp, shape.B(np.zeros(5))[:3, 0],
+                      shape.phi(np.zeros(5))[:3])
+    q0, qo0 = plant.place(shape.phi(np.zeros(5)), HAND_REFERENCE_Q)
+    states = simulate_hand(plant, lambda t, x: np.zeros(9),
+                           HandState(q0, np.zeros(9), qo0, np.zeros(6)), 5e-4, 0.1)
+
+    def total(x: HandState) -> float:
+        return _energy(plant.hand, x.q, x.v) + _energy(plant.obj, x.qo, x.vo)
+
+    energies = np.array([total(x) for x in states])
+    kinetic = max(float(pin.computeKineticEnergy(plant.hand, plant.hand.createData(), x.q, x.v))
+                  for x in states)
+    drift = float(np.abs(energies - energies[0]).max())
+    record_error("hand_pen", "plant energy drift / max KE", drift / kinetic, len(states))
+    assert kinetic > 1e-4 and drift < 1e-5 * kinetic
