@@ -40,6 +40,7 @@ from .schemes import DERIVATIONS
 from .surfaces import describe
 from .task import Task
 
+SYMMETRY_TOLERANCE = 1e-9  # relative, per entry pair, for inputs that must be symmetric
 STATUS_CODES = {
     0: "OK",
     -1: "NULL_POINTER",
@@ -47,6 +48,7 @@ STATUS_CODES = {
     -3: "NONFINITE_OUTPUT",
     -4: "EVAL_FAILED",
     -5: "SINGULAR",
+    -6: "INVALID_INPUT",
 }
 STATUS_MEANING = {
     "OK": "success",
@@ -56,6 +58,8 @@ STATUS_MEANING = {
     "EVAL_FAILED": "the CasADi kernel returned an error; outputs are zero",
     "SINGULAR": f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD:g} (singular configuration "
                 "or ill-conditioned input); outputs are zero",
+    "INVALID_INPUT": f"an input that must be symmetric is not (relative {SYMMETRY_TOLERANCE:g} "
+                     "per entry pair); outputs are zero",
 }
 TOOLS = ("hybridgen", "casadi", "sympy", "pin", "example-robot-data")
 
@@ -259,6 +263,14 @@ class CodegenContext:
         for name, numel, _ in ins:
             lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(in->{name}[k])) "
                          f"{{ {f}_zero(out); return {st}NONFINITE_INPUT; }}")
+        for name, sp, port in self._ports(reg, True):
+            if port.symmetric:
+                n = sp.size1()
+                lines.append(f"  {{ int i, j; for (j = 0; j < {n}; ++j) for (i = j + 1; i < {n}; "
+                             f"++i) if (fabs(in->{name}[i + {n} * j] - in->{name}[j + {n} * i]) "
+                             f"> {SYMMETRY_TOLERANCE!r} * (fabs(in->{name}[i + {n} * j]) + "
+                             f"fabs(in->{name}[j + {n} * i]))) {{ {f}_zero(out); "
+                             f"return {st}INVALID_INPUT; }} }}")
         for k, (name, _, _) in enumerate(ins):
             lines.append(f"  work->arg[{k}] = in->{name};")
         for k, (name, _, _) in enumerate(outs):
@@ -310,6 +322,7 @@ class CodegenContext:
                 "symbol": port.symbol,
                 "equation": port.equation,
                 "description": port.description,
+                **({"symmetric": True} if port.symmetric else {}),
             }
             for name, sp, port in self._ports(reg, inputs)
         ]

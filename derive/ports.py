@@ -12,13 +12,16 @@ class Port:
     ``unit``: SI unit (``a|b`` where it depends on the joint type: revolute | prismatic);
     ``symbol``: the paper's symbol; ``equation``: the paper equation or identity it satisfies
     (``"(17), 000"``), empty where none applies; ``description``: one line for the header, in
-    ASCII (it becomes a C comment; symbol and equation may use Unicode, they stay in JSON).
+    ASCII (it becomes a C comment; symbol and equation may use Unicode, they stay in JSON);
+    ``symmetric``: a square input that must be symmetric (an inertia, a metric): the generated
+    wrapper refuses it otherwise (STATUS_INVALID_INPUT).
     """
 
     unit: str
     symbol: str
     equation: str
     description: str
+    symmetric: bool = False
 
     def __post_init__(self) -> None:
         for field in ("unit", "description"):

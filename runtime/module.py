@@ -45,6 +45,7 @@ class PortLayout:
     shape: tuple[int, ...]
     offset: int
     size: int
+    symmetric: bool = False
 
     def to_flat(self, value: np.ndarray) -> np.ndarray:
         """(…, *shape) -> (…, size), column-major within a sample."""
@@ -68,7 +69,8 @@ def _layouts(entries: list[dict[str, object]]) -> list[PortLayout]:
     for entry in entries:
         shape = tuple(int(s) for s in entry["shape"])  # type: ignore[attr-defined]
         size = int(np.prod(shape))
-        layouts.append(PortLayout(str(entry["name"]), shape, offset, size))
+        layouts.append(PortLayout(str(entry["name"]), shape, offset, size,
+                                  bool(entry.get("symmetric", False))))
         offset += size
     return layouts
 
@@ -112,6 +114,7 @@ class GeneratedFunction:
                           for p in self.inputs]
         codes = {label: code for code, label in status_codes.items()}
         self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
+        self._invalid_input = codes.get("INVALID_INPUT", -6)
 
     def __repr__(self) -> str:
         ins = ", ".join(f"{p.name}{list(p.shape)}" for p in self.inputs)
@@ -179,9 +182,21 @@ class GeneratedFunction:
         if status < 0:
             if status == self._nonfinite_input:
                 self._check(inputs, batch=False)
+            if status == self._invalid_input:
+                self._check_symmetric(inputs)
             self._raise_status(status)
         out = self._out.copy()
         return {p.name: p.from_flat(out[p.offset : p.offset + p.size]) for p in self.outputs}
+
+    def _check_symmetric(self, inputs: dict[str, object]) -> None:
+        """InputError naming the first input that must be symmetric and is not."""
+        for port in self.inputs:
+            if port.symmetric:
+                A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
+                gap = np.abs(A - A.T)
+                if np.any(gap > 1e-9 * (np.abs(A) + np.abs(A.T))):
+                    raise InputError(f"{self.task}.{self.name}: input '{port.name}' must be "
+                                     f"symmetric (largest |A - A^T| = {gap.max():.3g})")
 
     def batch(self, **inputs: object) -> dict[str, np.ndarray]:
         """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape)."""

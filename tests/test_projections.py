@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hybridgen.runtime import StatusError
+from hybridgen.runtime import InputError, StatusError
 
 from conftest import record_error
 from reference import (
@@ -133,3 +133,20 @@ def test_singular_inputs_give_status_singular_and_zero_outputs(rank_modules):
         with pytest.raises(StatusError) as err:
             module["projections"](**args)
         assert err.value.status == -5 and "SINGULAR" in str(err.value)
+
+
+def test_asymmetric_metric_is_refused_naming_the_input(rank_modules):
+    """A and B must be symmetric: the C wrapper returns STATUS_INVALID_INPUT (zero outputs),
+    the runtime names the input; a batch reports the status of the element."""
+    _, module = rank_modules[2]
+    rng = np.random.default_rng(6)
+    N, T = random_contact(rng, 2)
+    A = random_spd(rng)
+    skewed = A.copy()
+    skewed[0, 1] += 1e-3
+    with pytest.raises(InputError, match="input 'A' must be symmetric"):
+        module["projections"](N=N, T=T, A=skewed, B=A)
+    with pytest.raises(StatusError) as err:
+        module["projections"].batch(N=N[None], T=T[None], A=A[None], B=skewed[None])
+    assert err.value.status == -6 and "INVALID_INPUT" in str(err.value)
+    module["projections"](N=N, T=T, A=A + 1e-12 * np.eye(6), B=A)  # symmetric: accepted

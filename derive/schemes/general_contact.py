@@ -248,9 +248,9 @@ PORTS = {
     "T": Port("1, 1/m", "T", "(15), 000", "contact tangents (6 x (6-r), motion vectors), "
               "N^T T = 0"),
     "A": Port("kg, kg m^2", "A", "(5), (6), 000", "SPD map M6 -> F6 defining N' = A T "
-              "(e.g. an inertia)"),
+              "(e.g. an inertia)", symmetric=True),
     "B": Port("1/kg, 1/(kg m^2)", "B", "(7), (8), 000", "SPD map F6 -> M6 defining T' = B N "
-              "(e.g. an inverse inertia)"),
+              "(e.g. an inverse inertia)", symmetric=True),
     "N_prime": Port("1, m", "N'", "(3), 000", "any complement of N in F6 (6 x (6-r))"),
     "T_prime": Port("1, 1/m", "T'", "(4), 000", "any complement of T in M6 (6 x r)"),
     "Omega_f": Port("1", "Ω_f(A)", "(5), 000", "force projection onto range N along A T"),
@@ -266,7 +266,7 @@ PORTS = {
                       "constraint, N^T Tdot_beta = -Ndot^T theta"),
     "f": Port(_F, "f", "(13), 000", "operational force command (tau = J^T f + null space)"),
     "Phi_e": Port("1/kg, 1/(kg m^2)", "Φ_e", "(14), 000", "environment inverse inertia, "
-                  "symmetric positive semi-definite"),
+                  "symmetric positive semi-definite", symmetric=True),
     "b_e": Port(_A, "b_e", "(14), 000", "environment bias acceleration"),
     "Lambda_0": Port("kg, kg m^2", "Λ_0", "(13), 000", "operational-space inertia "
                      "(J M^-1 J^T)^-1"),
@@ -292,7 +292,7 @@ PORTS = {
     "f_meas": Port(_F, "f'_meas", "Fig. 5, 000", "measured wrench, object gravity and "
                    "velocity terms removed, LWA at the operational frame"),
     "Lambda_0o": Port("kg, kg m^2", "Λ_0o", "Fig. 5, 000", "spatial inertia of the held "
-                      "object, LWA at the operational frame"),
+                      "object, LWA at the operational frame", symmetric=True),
     "alpha_d": Port("N", "α_d", "Fig. 5, 000", "desired contact force magnitudes"),
     "z": Port("N s", "z", "Fig. 5, 000", "force-error integrator state"),
     "z_next": Port("N s", "z⁺", "Fig. 5, 000", "integrator state after this tick"),

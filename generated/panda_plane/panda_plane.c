@@ -11472,6 +11472,9 @@ int panda_plane_decoupled_control_eval(const panda_plane_decoupled_control_in* i
   for (k = 0; k < 6; ++k) if (!isfinite(in->theta_dot_u[k])) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->f_cu[k])) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 7; ++k) if (!isfinite(in->tau_0[k])) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_e[i + 6 * j] - in->Phi_e[j + 6 * i]) > 1e-09 * (fabs(in->Phi_e[i + 6 * j]) + fabs(in->Phi_e[j + 6 * i]))) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->A[i + 6 * j] - in->A[j + 6 * i]) > 1e-09 * (fabs(in->A[i + 6 * j]) + fabs(in->A[j + 6 * i]))) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->B[i + 6 * j] - in->B[j + 6 * i]) > 1e-09 * (fabs(in->B[i + 6 * j]) + fabs(in->B[j + 6 * i]))) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->N;
@@ -11543,6 +11546,7 @@ int panda_plane_force_loop_eval(const panda_plane_force_loop_in* in, panda_plane
   for (k = 0; k < 3; ++k) if (!isfinite(in->k_p[k])) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 3; ++k) if (!isfinite(in->k_i[k])) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Lambda_0o[i + 6 * j] - in->Lambda_0o[j + 6 * i]) > 1e-09 * (fabs(in->Lambda_0o[i + 6 * j]) + fabs(in->Lambda_0o[j + 6 * i]))) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->f_meas;
   work->arg[1] = in->theta;
   work->arg[2] = in->N;

@@ -14462,6 +14462,8 @@ int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in*
   for (k = 0; k < 36; ++k) if (!isfinite(in->Phi_e[k])) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->b_e[k])) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->b_c[k])) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_r[i + 6 * j] - in->Phi_r[j + 6 * i]) > 1e-09 * (fabs(in->Phi_r[i + 6 * j]) + fabs(in->Phi_r[j + 6 * i]))) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_e[i + 6 * j] - in->Phi_e[j + 6 * i]) > 1e-09 * (fabs(in->Phi_e[i + 6 * j]) + fabs(in->Phi_e[j + 6 * i]))) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->S1;
   work->arg[1] = in->T2;
   work->arg[2] = in->Phi_r;
@@ -14522,6 +14524,7 @@ int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_p
   for (k = 0; k < 30; ++k) if (!isfinite(in->S1[k])) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->T2[k])) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 36; ++k) if (!isfinite(in->Phi_r[k])) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_r[i + 6 * j] - in->Phi_r[j + 6 * i]) > 1e-09 * (fabs(in->Phi_r[i + 6 * j]) + fabs(in->Phi_r[j + 6 * i]))) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->S1;
   work->arg[1] = in->T2;
   work->arg[2] = in->Phi_r;

@@ -23581,6 +23581,7 @@ int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, pan
   for (k = 0; k < 6; ++k) if (!isfinite(in->Tdot_beta[k])) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 36; ++k) if (!isfinite(in->Phi_e[k])) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->b_e[k])) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_e[i + 6 * j] - in->Phi_e[j + 6 * i]) > 1e-09 * (fabs(in->Phi_e[i + 6 * j]) + fabs(in->Phi_e[j + 6 * i]))) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->f;
@@ -23658,6 +23659,9 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
   for (k = 0; k < 6; ++k) if (!isfinite(in->theta_dot_u[k])) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->f_cu[k])) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 7; ++k) if (!isfinite(in->tau_0[k])) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_e[i + 6 * j] - in->Phi_e[j + 6 * i]) > 1e-09 * (fabs(in->Phi_e[i + 6 * j]) + fabs(in->Phi_e[j + 6 * i]))) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->A[i + 6 * j] - in->A[j + 6 * i]) > 1e-09 * (fabs(in->A[i + 6 * j]) + fabs(in->A[j + 6 * i]))) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->B[i + 6 * j] - in->B[j + 6 * i]) > 1e-09 * (fabs(in->B[i + 6 * j]) + fabs(in->B[j + 6 * i]))) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->N;
@@ -23729,6 +23733,7 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
   for (k = 0; k < 2; ++k) if (!isfinite(in->k_p[k])) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 2; ++k) if (!isfinite(in->k_i[k])) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Lambda_0o[i + 6 * j] - in->Lambda_0o[j + 6 * i]) > 1e-09 * (fabs(in->Lambda_0o[i + 6 * j]) + fabs(in->Lambda_0o[j + 6 * i]))) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->f_meas;
   work->arg[1] = in->theta;
   work->arg[2] = in->N;
@@ -23793,6 +23798,8 @@ int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_pro
   for (k = 0; k < 24; ++k) if (!isfinite(in->T[k])) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 36; ++k) if (!isfinite(in->A[k])) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 36; ++k) if (!isfinite(in->B[k])) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->A[i + 6 * j] - in->A[j + 6 * i]) > 1e-09 * (fabs(in->A[i + 6 * j]) + fabs(in->A[j + 6 * i]))) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->B[i + 6 * j] - in->B[j + 6 * i]) > 1e-09 * (fabs(in->B[i + 6 * j]) + fabs(in->B[j + 6 * i]))) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->N;
   work->arg[1] = in->T;
   work->arg[2] = in->A;

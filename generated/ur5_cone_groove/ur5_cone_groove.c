@@ -6932,6 +6932,9 @@ int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_contr
   for (k = 0; k < 6; ++k) if (!isfinite(in->theta_dot_u[k])) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->f_cu[k])) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 6; ++k) if (!isfinite(in->tau_0[k])) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Phi_e[i + 6 * j] - in->Phi_e[j + 6 * i]) > 1e-09 * (fabs(in->Phi_e[i + 6 * j]) + fabs(in->Phi_e[j + 6 * i]))) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->A[i + 6 * j] - in->A[j + 6 * i]) > 1e-09 * (fabs(in->A[i + 6 * j]) + fabs(in->A[j + 6 * i]))) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_INVALID_INPUT; } }
+  { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->B[i + 6 * j] - in->B[j + 6 * i]) > 1e-09 * (fabs(in->B[i + 6 * j]) + fabs(in->B[j + 6 * i]))) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->N;
