@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from hybridgen.runtime import InputError, StatusError
 
@@ -150,3 +153,25 @@ def test_asymmetric_metric_is_refused_naming_the_input(rank_modules):
         module["projections"].batch(N=N[None], T=T[None], A=A[None], B=skewed[None])
     assert err.value.status == -6 and "INVALID_INPUT" in str(err.value)
     module["projections"](N=N, T=T, A=A + 1e-12 * np.eye(6), B=A)  # symmetric: accepted
+
+
+_ENTRIES = st.floats(-1.0, 1.0, allow_nan=False, allow_infinity=False)
+
+
+@settings(max_examples=60, deadline=None)
+@given(r=st.integers(1, 5), N=arrays(np.float64, (6, 5), elements=_ENTRIES),
+       X=arrays(np.float64, (2, 6, 6), elements=_ENTRIES))
+def test_projection_properties_hypothesis(rank_modules, r, N, X):
+    """The same identities on inputs hypothesis chooses (and shrinks on failure): any N of
+    condition <= 1e3 and A = X0 X0^T + 0.1, B = X1 X1^T + 0.1 (condition <= ~400). (An N of
+    size ~1e-200, whose Gram matrix underflows, gives STATUS_SINGULAR, as hypothesis found.)"""
+    N = N[:, :r]
+    s = np.linalg.svd(N, compute_uv=False)
+    assume(s[0] > 1e-6 and s[-1] > 1e-3 * s[0])
+    T = null_space(N)
+    A, B = X[0] @ X[0].T + 0.1 * EYE, X[1] @ X[1].T + 0.1 * EYE
+    Of, Ofb, Om, Omb = _projections(rank_modules[r][1], N, T, A, B)
+    scale = _scale(Of, Ofb, Om, Omb) * _scale(N, A @ T, B @ N)
+    for c in (Of + Ofb - EYE, Om + Omb - EYE, Of @ Of - Of, Om @ Om - Om, Of @ N - N,
+              Of @ A @ T, Om @ T - T, Om @ B @ N):
+        assert np.abs(c).max() < 1e-9 * scale
