@@ -400,6 +400,14 @@ def generate(task: Task, out_dir: str | Path) -> Path:
         header["contact"] = entry
     if task.surface is not None:
         header["surface"] = describe(task.surface)
+    if task.grasp is not None:
+        g = task.grasp
+        header["grasp"] = {
+            "fingertips": list(g.fingertips),
+            "contacts": g.contacts.tolist(), "normals": g.normals.tolist(),
+            "tool": g.tool.tolist(), "mass": g.mass, "inertia": g.inertia.tolist(),
+            "frame": "object frame at the centre of mass",
+        }
     ctx = CodegenContext(task.name, banner, header)
     for d in derivations:
         ctx.add(d.build(task), d.ports, d.module)
