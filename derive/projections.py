@@ -67,13 +67,13 @@ def omega_m_bar_general(N: cs.SX, T_prime: cs.SX) -> cs.SX:
     return cs.mtimes(T_prime, cs.solve(cs.mtimes(N.T, T_prime), N.T))
 
 
-def special_basis(S1: cs.SX, T2: cs.SX, Phi: cs.SX, Phi_inv: cs.SX
+def special_basis(S1: cs.SX, T2: cs.SX, Phi: cs.SX, Phi_inv_S1: cs.SX
                   ) -> tuple[cs.SX, cs.SX, cs.SX]:
-    """(T1, S2, pivot_ratio) of the special basis, Sec. 5, 004, from Phi and Phi^-1:
+    """(T1, S2, pivot_ratio) of the special basis, Sec. 5, 004, from Phi and Phi^-1 S1:
 
     T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1 (6 x (6 - d)), S2 = Phi T2 (T2^T Phi T2)^-1 (6 x d).
     """
-    G = cs.mtimes(Phi_inv, S1)
+    G = Phi_inv_S1
     K1 = Cholesky(cs.mtimes(S1.T, G))
     T1 = K1.solve(G.T).T
     PT = cs.mtimes(Phi, T2)

@@ -255,11 +255,12 @@ class OperationalSpace:
     """Operational-space model of the operational frame (000 Eq. 13; Khatib 1987), LWA
     coordinates at the frame origin, for a robot with nv >= 6 and J of full row rank:
 
-    Lambda_0 (Eq. 13) = (J M^-1 J^T)^-1 (6 x 6), Lambda_inv = J M^-1 J^T (= Phi^r of 004);
-    mu_p = mu_0 + p_0 = Jbar^T h - Lambda_0 J'qd (6), p_0 = Jbar^T g, so that
-    Lambda_0 thetadot + mu_p + f_c = f when tau = J^T f; Jbar = M^-1 J^T Lambda_0 is the
-    dynamically consistent generalized inverse (nv x 6, ``Jbar_T`` = Jbar^T is 6 x nv);
-    ``pivot_ratio``: smallest relative Cholesky pivot of M and of Lambda_inv.
+    Lambda_inv = J M^-1 J^T (= Phi^r of 004), Lambda_0 (Eq. 13) = Lambda_inv^-1 (6 x 6);
+    bias = J M^-1 h - J'qd (6), the frame's acceleration at tau = 0 with the sign flipped, so
+    that mu_p = mu_0 + p_0 = Lambda_0 bias and Lambda_0 thetadot + mu_p + f_c = f when
+    tau = J^T f. ``lambda_times(x)`` = Lambda_0 x by two triangular solves (no inverse is
+    formed unless ``Lambda_0`` itself is used); ``pivot_ratio``: smallest relative Cholesky
+    pivot of M and of Lambda_inv.
     """
 
     M: cs.SX
@@ -270,15 +271,27 @@ class OperationalSpace:
     M_chol: Cholesky
     Lambda_inv: cs.SX
     Lambda_inv_chol: Cholesky
-    Lambda_0: cs.SX
-    Jbar_T: cs.SX
-    mu_p: cs.SX
+    bias: cs.SX
     pivot_ratio: cs.SX
 
+    def lambda_times(self, x: cs.SX) -> cs.SX:
+        """Lambda_0 x (6 x k)."""
+        return self.Lambda_inv_chol.solve(x)
+
+    @property
+    def Lambda_0(self) -> cs.SX:
+        return self.Lambda_inv_chol.inverse()
+
+    @property
+    def mu_p(self) -> cs.SX:
+        return self.lambda_times(self.bias)
+
     def null_space_torque(self, tau_0: cs.SX) -> cs.SX:
-        """(1 - J^T Jbar^T) tau_0: the part of tau_0 that leaves the frame's acceleration
-        unchanged (dynamically consistent null space; zero for nv = 6)."""
-        return tau_0 - cs.mtimes(self.J.T, cs.mtimes(self.Jbar_T, tau_0))
+        """(1 - J^T Jbar^T) tau_0 with Jbar = M^-1 J^T Lambda_0 (the dynamically consistent
+        inverse): the part of tau_0 that leaves the frame's acceleration unchanged (zero for
+        nv = 6)."""
+        return tau_0 - cs.mtimes(self.J.T, self.lambda_times(
+            cs.mtimes(self.J, self.M_chol.solve(tau_0))))
 
 
 def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
@@ -294,13 +307,9 @@ def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
     W = M_chol.solve_lower(J.T)  # L^-1 J^T, nv x 6
     Lambda_inv = cs.mtimes(W.T, W)
     Lambda_inv_chol = Cholesky(Lambda_inv)
-    Lambda_0 = Lambda_inv_chol.inverse()
-    Minv_JT = M_chol.solve_upper(W)
-    Jbar_T = cs.mtimes(Lambda_0, Minv_JT.T)
-    mu_p = cs.mtimes(Jbar_T, h) - cs.mtimes(Lambda_0, Jdot_qd)
-    return OperationalSpace(M, h, g, J, Jdot_qd, M_chol, Lambda_inv, Lambda_inv_chol, Lambda_0,
-                            Jbar_T, mu_p, min_ratio(M_chol.pivot_ratio,
-                                                    Lambda_inv_chol.pivot_ratio))
+    bias = cs.mtimes(J, M_chol.solve(h)) - Jdot_qd
+    return OperationalSpace(M, h, g, J, Jdot_qd, M_chol, Lambda_inv, Lambda_inv_chol, bias,
+                            min_ratio(M_chol.pivot_ratio, Lambda_inv_chol.pivot_ratio))
 
 
 # --- derived quantities as casadi.Function -----------------------------------------------------

@@ -136,7 +136,7 @@ def contact_dynamics_function(task: Task) -> cs.Function:
     Lambda_rel_inv = osp.Lambda_inv + Phi_e
     rel = Cholesky(Lambda_rel_inv)
     Lambda_rel = rel.inverse()
-    f_prime = f - osp.mu_p - cs.mtimes(osp.Lambda_0, Tdb + b_e)
+    f_prime = f - osp.lambda_times(osp.bias + Tdb + b_e)
     x = cs.mtimes(osp.Lambda_inv, f_prime)  # Lambda_0^-1 f'
     KT = Cholesky(cs.mtimes(T.T, cs.mtimes(Lambda_rel, T)))
     beta_dot = KT.solve(cs.mtimes(T.T, cs.mtimes(Lambda_rel, x)))
@@ -184,7 +184,7 @@ def decoupled_control_function(task: Task) -> cs.Function:
     KT = Cholesky(cs.mtimes(T.T, AT))
     f_ccomm = f_cu - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_cu)))
     accel = theta_dot_comm + cs.mtimes(Phi_e, f_ccomm) + Tdb + b_e
-    f = cs.mtimes(osp.Lambda_0, accel) + f_ccomm + osp.mu_p
+    f = osp.lambda_times(accel + osp.bias) + f_ccomm
     tau = cs.mtimes(osp.J.T, f) + osp.null_space_torque(tau_0)
     pivot = min_ratio(osp.pivot_ratio, KN.pivot_ratio, KT.pivot_ratio)
     return make_function(

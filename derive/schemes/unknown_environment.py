@@ -46,7 +46,7 @@ def special_basis_function(task: Task) -> cs.Function:
     S1, T2 = _dims(task)
     Phi = cs.SX.sym("Phi_r", 6, 6)
     chol = Cholesky(Phi)
-    T1, S2, pivot = special_basis(S1, T2, Phi, chol.inverse())
+    T1, S2, pivot = special_basis(S1, T2, Phi, chol.solve(S1))
     return make_function("special_basis", {"S1": S1, "T2": T2, "Phi_r": Phi},
                      {"T1": T1, "S2": S2, "pivot_ratio": min_ratio(chol.pivot_ratio, pivot)})
 
@@ -63,7 +63,7 @@ def unknown_env_contact_function(task: Task) -> cs.Function:
     Phi_r, Phi_e = cs.SX.sym("Phi_r", 6, 6), cs.SX.sym("Phi_e", 6, 6)
     b_r, f_r, b_e, b_c = (cs.SX.sym(n, 6) for n in ("b_r", "f_r", "b_e", "b_c"))
     chol = Cholesky(Phi_r)
-    T1, S2, pivot = special_basis(S1, T2, Phi_r, chol.inverse())
+    T1, S2, pivot = special_basis(S1, T2, Phi_r, chol.solve(S1))
     Phi11 = cs.mtimes(T1.T, cs.mtimes(Phi_r, T1))
     Phi22 = cs.mtimes(T2.T, cs.mtimes(Phi_r, T2))
     Phi22_e = cs.mtimes(T2.T, cs.mtimes(Phi_e, T2))
@@ -98,14 +98,14 @@ def unknown_env_control_function(task: Task) -> cs.Function:
     u_m, u_f = cs.SX.sym("u_m", 6 - d), cs.SX.sym("u_f", d)
     tau_0 = cs.SX.sym("tau_0", robot.nv)
     osp = operational_space(SymbolicRobot(robot, q), qd)
-    T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.Lambda_0)
-    f_r = cs.mtimes(osp.Lambda_0, cs.mtimes(S1, u_m)) + osp.mu_p + cs.mtimes(T2, u_f)
+    T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
+    f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
     tau = cs.mtimes(osp.J.T, f_r) + osp.null_space_torque(tau_0)
     return make_function(
         "unknown_env_control",
         {"q": q, "qd": qd, "S1": S1, "T2": T2, "u_m": u_m, "u_f": u_f, "tau_0": tau_0},
         {"tau": tau, "f_r": f_r, "Phi_r": osp.Lambda_inv,
-         "b_r": -cs.mtimes(osp.Lambda_inv, osp.mu_p), "T1": T1, "S2": S2,
+         "b_r": -osp.bias, "T1": T1, "S2": S2,
          "Phi_22_r": cs.mtimes(T2.T, cs.mtimes(osp.Lambda_inv, T2)),
          "pivot_ratio": min_ratio(osp.pivot_ratio, pivot)},
     )
