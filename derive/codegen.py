@@ -59,7 +59,7 @@ STATUS_MEANING = {
     "SINGULAR": f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD:g} (singular configuration "
                 "or ill-conditioned input); outputs are zero",
     "INVALID_INPUT": f"an input that must be symmetric is not (relative {SYMMETRY_TOLERANCE:g} "
-                     "per entry pair); outputs are zero",
+                     "per entry pair) or one that must be positive is not; outputs are zero",
 }
 TOOLS = ("hybridgen", "casadi", "sympy", "pin", "example-robot-data")
 
@@ -264,6 +264,9 @@ class CodegenContext:
             lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(in->{name}[k])) "
                          f"{{ {f}_zero(out); return {st}NONFINITE_INPUT; }}")
         for name, sp, port in self._ports(reg, True):
+            if port.positive:
+                lines.append(f"  for (k = 0; k < {sp.numel()}; ++k) if (!(in->{name}[k] > 0)) "
+                             f"{{ {f}_zero(out); return {st}INVALID_INPUT; }}")
             if port.symmetric:
                 n = sp.size1()
                 lines.append(f"  {{ int i, j; for (j = 0; j < {n}; ++j) for (i = j + 1; i < {n}; "
@@ -323,6 +326,7 @@ class CodegenContext:
                 "equation": port.equation,
                 "description": port.description,
                 **({"symmetric": True} if port.symmetric else {}),
+                **({"positive": True} if port.positive else {}),
             }
             for name, sp, port in self._ports(reg, inputs)
         ]

@@ -14,7 +14,8 @@ class Port:
     (``"(17), 000"``), empty where none applies; ``description``: one line for the header, in
     ASCII (it becomes a C comment; symbol and equation may use Unicode, they stay in JSON);
     ``symmetric``: a square input that must be symmetric (an inertia, a metric): the generated
-    wrapper refuses it otherwise (STATUS_INVALID_INPUT).
+    wrapper refuses it otherwise (STATUS_INVALID_INPUT); ``positive``: every entry must be > 0
+    (gains whose sign the stability conditions fix, a sample time), refused likewise.
     """
 
     unit: str
@@ -22,6 +23,7 @@ class Port:
     equation: str
     description: str
     symmetric: bool = False
+    positive: bool = False
 
     def __post_init__(self) -> None:
         for field in ("unit", "description"):

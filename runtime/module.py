@@ -46,6 +46,7 @@ class PortLayout:
     offset: int
     size: int
     symmetric: bool = False
+    positive: bool = False
 
     def to_flat(self, value: np.ndarray) -> np.ndarray:
         """(…, *shape) -> (…, size), column-major within a sample."""
@@ -70,7 +71,8 @@ def _layouts(entries: list[dict[str, object]]) -> list[PortLayout]:
         shape = tuple(int(s) for s in entry["shape"])  # type: ignore[attr-defined]
         size = int(np.prod(shape))
         layouts.append(PortLayout(str(entry["name"]), shape, offset, size,
-                                  bool(entry.get("symmetric", False))))
+                                  bool(entry.get("symmetric", False)),
+                                  bool(entry.get("positive", False))))
         offset += size
     return layouts
 
@@ -189,8 +191,11 @@ class GeneratedFunction:
         return {p.name: p.from_flat(out[p.offset : p.offset + p.size]) for p in self.outputs}
 
     def _check_symmetric(self, inputs: dict[str, object]) -> None:
-        """InputError naming the first input that must be symmetric and is not."""
+        """InputError naming the first input that must be symmetric (or positive) and is not."""
         for port in self.inputs:
+            if port.positive and not np.all(np.asarray(inputs[port.name], dtype=float) > 0):
+                raise InputError(f"{self.task}.{self.name}: input '{port.name}' must be "
+                                 f"positive, got {np.asarray(inputs[port.name]).tolist()}")
             if port.symmetric:
                 A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
                 gap = np.abs(A - A.T)

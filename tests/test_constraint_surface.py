@@ -14,7 +14,7 @@ import sympy as sp
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.surfaces import parse_surface
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import StatusError, load
+from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.surface_demos import (
     cole_scenario,
     figure8_trajectory,
@@ -216,3 +216,21 @@ def test_gauss_newton_inverse_gives_the_same_loop(tasks, modules, tmp_path):
                         K_F, duration=0.3)
     assert np.abs(log["e_r"] - ref["e_r"]).max() < 1e-9
     assert log["residual"].max() < 1e-9
+
+
+@pytest.mark.parametrize("gain", ["k_p", "k_v", "k_f", "dt"])
+def test_gains_outside_the_stability_region_are_refused(modules, gain):
+    """s^2 + k_v s + k_p is Hurwitz and e_f + k_f int e_f = 0 decays only for positive gains;
+    the generated wrapper returns STATUS_INVALID_INPUT (zero outputs) and the runtime names the
+    input."""
+    args = dict(q=UR5_SPHERE_Q, qd=np.zeros(6), u_d=np.zeros(3), ud_d=np.zeros(3),
+                udd_d=np.zeros(3), lambda_d=np.zeros(3), f_meas=np.zeros(6), z=np.zeros(3),
+                k_p=np.array([100.0]), k_v=np.array([20.0]), k_f=np.array([5.0]),
+                dt=np.array([1e-3]))
+    args[gain] = np.array([0.0])
+    with pytest.raises(InputError, match=f"input '{gain}' must be positive"):
+        modules["ur5_sphere"]["cole_control"](**args)
+    batch = {k: np.asarray(v)[None] for k, v in args.items()}
+    with pytest.raises(StatusError) as err:
+        modules["ur5_sphere"]["cole_control"].batch(**batch)
+    assert err.value.status == -6

@@ -298,7 +298,7 @@ PORTS = {
     "z_next": Port("N s", "z⁺", "Fig. 5, 000", "integrator state after this tick"),
     "k_p": Port("1", "k_p", "Fig. 5, 000", "proportional force gains (r)"),
     "k_i": Port("1/s", "k_i", "Fig. 5, 000", "integral force gains (r)"),
-    "dt": Port("s", "Δt", "", "sample time"),
+    "dt": Port("s", "Δt", "", "sample time", positive=True),
     "alpha_meas": Port("N", "α_meas", "Fig. 5, 000", "measured contact force magnitudes"),
     "power": Port("W", "ϑᵀ f'_meas", "Fig. 6, 000", "power of the measured wrench"),
     "power_projected": Port("W", "ϑᵀ Ω_f f'_meas", "Figs. 6-7, 000", "power of the "

@@ -231,7 +231,7 @@ PORTS = {
                            "rigid-grasp fit"),
     "f_meas": Port("N, N m", "w", "(36), 001", "measured wrench the tool applies to the "
                    "surface, LWA at p_o"),
-    "mu": Port("1", "μ", "Sec. 5.1, 001", "fingertip friction coefficient"),
+    "mu": Port("1", "μ", "Sec. 5.1, 001", "fingertip friction coefficient", positive=True),
     "margin": Port("N", "", "", "required friction margin mu f_n - |f_t| per contact"),
     "s_max": Port("N", "", "", "largest internal squeeze allowed"),
     "f_c": Port("N", "f_c", "(39), 001", "commanded fingertip forces on the object (3m)"),

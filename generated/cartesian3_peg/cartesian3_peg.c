@@ -994,6 +994,10 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   for (k = 0; k < 1; ++k) if (!isfinite(in->k_v[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->k_f[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_p[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_v[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_f[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u_d;

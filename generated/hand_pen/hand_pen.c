@@ -9590,6 +9590,11 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
   for (k = 0; k < 1; ++k) if (!isfinite(in->mu[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->margin[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->s_max[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_p[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_v[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_f[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->mu[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u_d;

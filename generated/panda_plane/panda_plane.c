@@ -10772,6 +10772,7 @@ int panda_plane_force_loop_eval(const panda_plane_force_loop_in* in, panda_plane
   for (k = 0; k < 3; ++k) if (!isfinite(in->k_i[k])) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   { int i, j; for (j = 0; j < 6; ++j) for (i = j + 1; i < 6; ++i) if (fabs(in->Lambda_0o[i + 6 * j] - in->Lambda_0o[j + 6 * i]) > 1e-09 * (fabs(in->Lambda_0o[i + 6 * j]) + fabs(in->Lambda_0o[j + 6 * i]))) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; } }
+  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->f_meas;
   work->arg[1] = in->theta;
   work->arg[2] = in->N;

@@ -99,7 +99,7 @@ extern "C" {
 #define UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define UR5_CONE_GROOVE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair); outputs are zero */
+#define UR5_CONE_GROOVE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
 /* ur5_cone_groove_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */

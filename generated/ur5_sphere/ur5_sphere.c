@@ -8864,6 +8864,10 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
   for (k = 0; k < 1; ++k) if (!isfinite(in->k_v[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->k_f[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_p[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_v[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->k_f[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u_d;
