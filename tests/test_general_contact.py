@@ -31,7 +31,7 @@ from reference import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTACT_TASKS = ["panda_rod", "panda_plane", "ur5_cone_groove", "panda_push"]
+CONTACT_TASKS = ["panda_rod", "panda_plane", "ur5_cone_groove", "ur5_edge", "panda_push"]
 MOVING = TranslatingEnvironment(2.0, 400.0, 5.0, [1.0, 0.0, 0.3],
                                 force=lambda t: 10.0 * np.sin(6.0 * t))
 
