@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from .simulate import zero_order_hold
+
 
 @dataclass(frozen=True)
 class Vertex:
@@ -234,20 +236,7 @@ def object_inertia(payload_inertia: pin.Inertia, R: np.ndarray) -> np.ndarray:
 
 def simulate(plant: ContactPlant, controller: Callable[[float, PlantState], np.ndarray],
              state0: PlantState, dt: float, duration: float) -> list[tuple[float, PlantState]]:
-    """Run ``controller(t, state) -> tau`` (called once per sample) against ``plant``; returns
-    the sampled (t, state) pairs, k = 0..duration/dt."""
-    if dt <= 0 or duration <= 0:
-        raise ValueError(f"dt and duration must be positive, got dt={dt}, duration={duration}")
-    steps = int(round(duration / dt))
-    state = state0
-    samples = []
-    for k in range(steps + 1):
-        t = k * dt
-        samples.append((t, state))
-        if k == steps:
-            break
-        tau = np.asarray(controller(t, state), dtype=float)
-        if tau.shape != (plant.model.nv,) or not np.all(np.isfinite(tau)):
-            raise ValueError(f"controller returned an invalid torque at t = {t:.4f}: {tau}")
-        state = plant.step(t, state, tau, dt)
-    return samples
+    """``zero_order_hold`` on the contact plant; returns the sampled (t, state) pairs."""
+    states = zero_order_hold(lambda t, x, tau: plant.step(t, x, tau, dt), controller, state0,
+                             plant.model.nv, dt, duration)
+    return [(k * dt, x) for k, x in enumerate(states)]

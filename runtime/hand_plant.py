@@ -26,6 +26,7 @@ import numpy as np
 import pinocchio as pin
 
 from ..derive.grasp import GraspSpec
+from .simulate import zero_order_hold
 
 
 @dataclass
@@ -171,12 +172,6 @@ class HandPlant:
 
 def simulate(plant: HandPlant, controller: Callable[[float, HandState], np.ndarray],
              state0: HandState, dt: float, duration: float) -> list[HandState]:
-    steps = int(round(duration / dt))
-    state, states = state0, [state0]
-    for k in range(steps):
-        tau = np.asarray(controller(k * dt, state), dtype=float)
-        if tau.shape != (plant.hand.nv,) or not np.all(np.isfinite(tau)):
-            raise ValueError(f"controller returned an invalid torque at t = {k * dt:.4f}: {tau}")
-        state = plant.step(state, tau, dt)
-        states.append(state)
-    return states
+    """``zero_order_hold`` on the hand plant."""
+    return zero_order_hold(lambda t, x, tau: plant.step(x, tau, dt), controller, state0,
+                           plant.hand.nv, dt, duration)

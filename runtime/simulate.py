@@ -10,11 +10,32 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 import pinocchio as pin
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+S = TypeVar("S")
+
+
+def zero_order_hold(step: Callable[[float, S, np.ndarray], S],
+                    controller: Callable[[float, S], np.ndarray], state0: S, nv: int,
+                    dt: float, duration: float) -> list[S]:
+    """The sampled loop every plant shares: ``controller(t, state) -> tau`` (nv) once per
+    sample, ``step(t, state, tau)`` over the sample with tau held; returns the states at
+    k = 0..duration/dt. A torque of the wrong shape or not finite is a ValueError."""
+    if dt <= 0 or duration <= 0:
+        raise ValueError(f"dt and duration must be positive, got dt={dt}, duration={duration}")
+    steps = int(round(duration / dt))
+    state, states = state0, [state0]
+    for k in range(steps):
+        tau = np.asarray(controller(k * dt, state), dtype=float)
+        if tau.shape != (nv,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"controller returned an invalid torque at t = {k * dt:.4f}: {tau}")
+        state = step(k * dt, state, tau)
+        states.append(state)
+    return states
 
 
 @dataclass

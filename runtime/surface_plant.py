@@ -25,6 +25,7 @@ import pinocchio as pin
 import sympy as sp
 
 from ..derive.surfaces import SurfaceSpec
+from .simulate import zero_order_hold
 
 
 @dataclass
@@ -183,12 +184,6 @@ class SurfacePlant:
 
 def simulate(plant: SurfacePlant, controller: Callable[[float, SurfaceState], np.ndarray],
              state0: SurfaceState, dt: float, duration: float) -> list[SurfaceState]:
-    steps = int(round(duration / dt))
-    state, states = state0, [state0]
-    for k in range(steps):
-        tau = np.asarray(controller(k * dt, state), dtype=float)
-        if tau.shape != (plant.model.nv,) or not np.all(np.isfinite(tau)):
-            raise ValueError(f"controller returned an invalid torque at t = {k * dt:.4f}: {tau}")
-        state = plant.step(state, tau, dt)
-        states.append(state)
-    return states
+    """``zero_order_hold`` on the surface plant."""
+    return zero_order_hold(lambda t, x, tau: plant.step(x, tau, dt), controller, state0,
+                           plant.model.nv, dt, duration)

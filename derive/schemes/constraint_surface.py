@@ -26,6 +26,7 @@ import casadi as cs
 
 from ..linalg import Cholesky, householder_complement, min_ratio
 from ..ports import Port
+from ..robot import PORTS as ROBOT_PORTS
 from ..robot import (
     SymbolicRobot,
     make_function,
@@ -213,8 +214,8 @@ DERIVATIONS = {
 }
 
 PORTS = {
-    "q": Port("rad|m", "q", "", "joint configuration, Pinocchio layout (nq)"),
-    "qd": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
+    "q": ROBOT_PORTS["q"],
+    "qd": ROBOT_PORTS["qd"],
     "u": Port("various", "u", "(1), 001", "surface parameters (r)"),
     "u_dot": Port("various", "u̇", "(2), 001", "surface parameter rates (r)"),
     "u_guess": Port("various", "u₀", "(1), 001", "initial guess of the Gauss-Newton solve "

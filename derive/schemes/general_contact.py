@@ -36,6 +36,7 @@ from ..projections import (
     omega_m_bar,
     omega_m_bar_general,
 )
+from ..robot import PORTS as ROBOT_PORTS
 from ..robot import SymbolicRobot, make_function, operational_space, robot_symbols
 
 if TYPE_CHECKING:
@@ -241,8 +242,8 @@ DERIVATIONS = {
 _F = "N, N m"
 _A = "m/s^2, rad/s^2"
 PORTS = {
-    "q": Port("rad|m", "q", "", "joint configuration, Pinocchio layout (nq)"),
-    "qd": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
+    "q": ROBOT_PORTS["q"],
+    "qd": ROBOT_PORTS["qd"],
     "N": Port("1, m", "N", "(16), 000", "contact normals (6 x r, force vectors, columns "
               "linearly independent), LWA at the operational frame"),
     "T": Port("1, 1/m", "T", "(15), 000", "contact tangents (6 x (6-r), motion vectors), "

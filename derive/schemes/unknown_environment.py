@@ -27,7 +27,9 @@ import casadi as cs
 from ..linalg import Cholesky, min_ratio
 from ..ports import Port
 from ..projections import special_basis
+from ..robot import PORTS as ROBOT_PORTS
 from ..robot import SymbolicRobot, make_function, operational_space, robot_symbols
+from .general_contact import PORTS as CONTACT_PORTS
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -121,8 +123,8 @@ _A = "m/s^2, rad/s^2"
 _F = "N, N m"
 _PHI = "1/kg, 1/(kg m^2)"
 PORTS = {
-    "q": Port("rad|m", "q", "", "joint configuration, Pinocchio layout (nq)"),
-    "qd": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
+    "q": ROBOT_PORTS["q"],
+    "qd": ROBOT_PORTS["qd"],
     "S1": Port("1, 1/m", "S_1 = S^c", "(3), 004", "motion freedoms of the contact (6 x (6-d))"),
     "T2": Port("1, m", "T_2 = (S^c)^⊥", "Sec. 5, 004", "constraint directions (6 x d), "
                "S1^T T2 = 0"),
@@ -147,8 +149,7 @@ PORTS = {
     "u_m": Port("various", "u_m", "(13), 004", "motion control signal (6-d): commands a1^r"),
     "u_f": Port("various", "u_f", "(13), 004", "force control signal (d): commands "
                 "f2^c + (Phi22^r)^-1 a2^r"),
-    "tau_0": Port("N m|N", "τ_0", "", "joint torque projected into the dynamically "
-                  "consistent null space"),
+    "tau_0": CONTACT_PORTS["tau_0"],
     "tau": Port("N m|N", "τ", "", "joint torque command"),
     "Phi_22_r": Port("various", "Φ_22^r", "(15), 004", "T2^T Phi^r T2 (d x d)"),
     "pivot_ratio": Port("1", "", "", "smallest relative Cholesky pivot; below the threshold "

@@ -194,7 +194,7 @@ size_t cartesian3_peg_surface_sizeof(int which);
 /* cartesian3_peg_surface_coordinates(q, qd) -> (u, u_dot, X, residual); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
 } cartesian3_peg_surface_coordinates_in;
 typedef struct {
@@ -220,7 +220,7 @@ size_t cartesian3_peg_surface_coordinates_sizeof(int which);
 /* cartesian3_peg_surface_dynamics(q, qd, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
   casadi_real u[1];  /* u[1] surface parameters (r) [various] */
   casadi_real u_dot[1];  /* u_dot[1] surface parameter rates (r) [various] */
@@ -249,7 +249,7 @@ size_t cartesian3_peg_surface_dynamics_sizeof(int which);
 /* cartesian3_peg_cole_control(q, qd, u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
   casadi_real u_d[1];  /* u_d[1] desired surface parameters [various] */
   casadi_real ud_d[1];  /* ud_d[1] desired parameter rates [various] */

@@ -132,7 +132,7 @@ size_t hand_pen_dynamics_sizeof(int which);
 /* hand_pen_grasp(q, qd) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual); derived in hybridgen.derive.schemes.multifinger.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[9];  /* qd[9] joint velocity (nv) [rad/s|m/s] */
 } hand_pen_grasp_in;
 typedef struct {
@@ -162,7 +162,7 @@ size_t hand_pen_grasp_sizeof(int which);
 /* hand_pen_hand_control(q, qd, u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, grasp_residual, pivot_ratio); derived in hybridgen.derive.schemes.multifinger.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[9];  /* qd[9] joint velocity (nv) [rad/s|m/s] */
   casadi_real u_d[5];  /* u_d[5] desired surface parameters [various] */
   casadi_real ud_d[5];  /* ud_d[5] desired parameter rates [various] */

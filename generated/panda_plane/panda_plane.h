@@ -150,7 +150,7 @@ size_t panda_plane_dynamics_sizeof(int which);
 /* panda_plane_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } panda_plane_contact_in;
@@ -177,7 +177,7 @@ size_t panda_plane_contact_sizeof(int which);
 /* panda_plane_decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0) -> (tau, f, theta_dot_comm, f_ccomm, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real N[18];  /* N[6x3] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[18];  /* T[6x3] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */

@@ -168,7 +168,7 @@ size_t panda_push_dynamics_sizeof(int which);
 /* panda_push_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } panda_push_contact_in;
@@ -195,13 +195,13 @@ size_t panda_push_contact_sizeof(int which);
 /* panda_push_unknown_env_control(q, qd, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio); derived in hybridgen.derive.schemes.unknown_environment.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real S1[30];  /* S1[6x5] motion freedoms of the contact (6 x (6-d)) [1, 1/m] */
   casadi_real T2[6];  /* T2[6] constraint directions (6 x d), S1^T T2 = 0 [1, m] */
   casadi_real u_m[5];  /* u_m[5] motion control signal (6-d): commands a1^r [various] */
   casadi_real u_f[1];  /* u_f[1] force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r [various] */
-  casadi_real tau_0[7];  /* tau_0[7] joint torque projected into the dynamically consistent null space [N m|N] */
+  casadi_real tau_0[7];  /* tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms) [N m|N] */
 } panda_push_unknown_env_control_in;
 typedef struct {
   casadi_real tau[7];  /* tau[7] joint torque command [N m|N] */

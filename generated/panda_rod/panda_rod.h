@@ -222,7 +222,7 @@ size_t panda_rod_dynamics_sizeof(int which);
 /* panda_rod_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } panda_rod_contact_in;
@@ -249,7 +249,7 @@ size_t panda_rod_contact_sizeof(int which);
 /* panda_rod_contact_dynamics(q, qd, f, N, T, Tdot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real f[6];  /* f[6] operational force command (tau = J^T f + null space) [N, N m] */
   casadi_real N[12];  /* N[6x2] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
@@ -286,7 +286,7 @@ size_t panda_rod_contact_dynamics_sizeof(int which);
 /* panda_rod_decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0) -> (tau, f, theta_dot_comm, f_ccomm, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real N[12];  /* N[6x2] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[24];  /* T[6x4] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */

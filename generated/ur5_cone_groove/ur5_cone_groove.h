@@ -132,7 +132,7 @@ size_t ur5_cone_groove_dynamics_sizeof(int which);
 /* ur5_cone_groove_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } ur5_cone_groove_contact_in;
@@ -159,7 +159,7 @@ size_t ur5_cone_groove_contact_sizeof(int which);
 /* ur5_cone_groove_decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0) -> (tau, f, theta_dot_comm, f_ccomm, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real N[24];  /* N[6x4] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[12];  /* T[6x2] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */

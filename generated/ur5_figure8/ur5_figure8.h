@@ -194,7 +194,7 @@ size_t ur5_figure8_surface_sizeof(int which);
 /* ur5_figure8_surface_coordinates(q, qd) -> (u, u_dot, X, residual); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_figure8_surface_coordinates_in;
 typedef struct {
@@ -220,7 +220,7 @@ size_t ur5_figure8_surface_coordinates_sizeof(int which);
 /* ur5_figure8_surface_dynamics(q, qd, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real u[5];  /* u[5] surface parameters (r) [various] */
   casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
@@ -249,7 +249,7 @@ size_t ur5_figure8_surface_dynamics_sizeof(int which);
 /* ur5_figure8_cole_control(q, qd, u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq) [rad|m] */
+  casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real u_d[5];  /* u_d[5] desired surface parameters [various] */
   casadi_real ud_d[5];  /* ud_d[5] desired parameter rates [various] */
