@@ -45,3 +45,17 @@ def test_cmake_builds_the_example(tmp_path):
     run = subprocess.run([str(build / "embed_ur5"), "20"], capture_output=True, text=True,
                          check=False)
     assert run.returncode == 0 and "20 ticks" in run.stdout
+
+
+def test_paper_000_tick_builds_and_runs(tmp_path):
+    """examples/embed/rod_loop.c: contact + force_loop + decoupled_control of panda_rod in the
+    1 kHz loop, from the generated folder and libm alone; an asymmetric metric gives -6."""
+    (tmp_path / "examples").mkdir()
+    shutil.copytree(EMBED, tmp_path / "examples" / "embed",
+                    ignore=shutil.ignore_patterns("build"))
+    shutil.copytree(ROOT / "generated" / "panda_rod", tmp_path / "generated" / "panda_rod")
+    proc = subprocess.run(["make", "-C", str(tmp_path / "examples" / "embed"), "rod",
+                           "TICKS=50"], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "50 ticks at 1000 Hz: paper-000 tick" in proc.stdout
+    assert "asymmetric A -> status -6" in proc.stdout
