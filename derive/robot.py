@@ -263,11 +263,7 @@ class OperationalSpace:
     pivot of M and of Lambda_inv.
     """
 
-    M: cs.SX
-    h: cs.SX
-    g: cs.SX
     J: cs.SX
-    Jdot_qd: cs.SX
     M_chol: Cholesky
     Lambda_inv: cs.SX
     Lambda_inv_chol: Cholesky
@@ -300,7 +296,6 @@ def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
     v = sym.velocities(qd)
     M = sym.crba()
     h = sym.rnea(qd, None, gravity=True, v=v)
-    g = sym.rnea(cs.SX.zeros(sym.n), None, gravity=True)
     J = sym.frame_jacobian()
     Jdot_qd = sym.frame_jdot_qd(qd, v=v)
     M_chol = Cholesky(M)
@@ -308,7 +303,7 @@ def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
     Lambda_inv = cs.mtimes(W.T, W)
     Lambda_inv_chol = Cholesky(Lambda_inv)
     bias = cs.mtimes(J, M_chol.solve(h)) - Jdot_qd
-    return OperationalSpace(M, h, g, J, Jdot_qd, M_chol, Lambda_inv, Lambda_inv_chol, bias,
+    return OperationalSpace(J, M_chol, Lambda_inv, Lambda_inv_chol, bias,
                             min_ratio(M_chol.pivot_ratio, Lambda_inv_chol.pivot_ratio))
 
 

@@ -133,7 +133,8 @@ def rod_scenario(
         cd = ctrl["contact_dynamics"](q=x.q, qd=x.v, f=zeros6, N=c["N"], T=c["T"],
                                       Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e, b_e=b_e)
         L0 = cd["Lambda_0"]
-        oMf = module["dynamics"](q=x.q, qd=x.v)["oMf"]
+        kinematics = module["dynamics"](q=x.q, qd=x.v)
+        oMf = kinematics["oMf"]
         p_d, R_d, v_d, a_d = desired(t, x.s)
         e = _pose_error(p_d, R_d, oMf)
         theta_dot_u = a_d + kd * (v_d - c["theta"]) + kp * e - c["Tdot_beta"]
@@ -158,7 +159,7 @@ def rod_scenario(
         tau = out["tau"]
         if not filtered:
             f = (L0 @ (theta_dot_u + Phi_e @ f_cu + c["Tdot_beta"] + b_e) + f_cu + cd["mu_p"])
-            tau = module["dynamics"](q=x.q, qd=x.v)["J"].T @ f
+            tau = kinematics["J"].T @ f
         dyn = plant.solve(t, x, tau, stabilize=False)
         a_e = environment.w * dyn.sdd if environment else zeros6
         theta_dot_prime = dyn.frame_acceleration - a_e - c["Tdot_beta"]

@@ -72,10 +72,10 @@ class HandPlant:
         self.p0 = np.asarray(point, dtype=float)
         self.baumgarte = baumgarte
 
-    def _points(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
-                frames: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Stacked positions, linear Jacobians and drifts (classical accelerations at zero
-        joint acceleration) of ``frames``."""
+    def points(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
+               frames: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Stacked world positions, linear Jacobians (LWA) and drifts (classical accelerations
+        at zero joint acceleration) of ``frames``."""
         pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
         pin.computeJointJacobians(model, data, q)
         pin.updateFramePlacements(model, data)
@@ -96,8 +96,8 @@ class HandPlant:
         M_o = pin.crba(self.obj, self.od, state.qo)
         M_o = np.triu(M_o) + np.triu(M_o, 1).T
         h_o = pin.nonLinearEffects(self.obj, self.od, state.qo, state.vo)
-        p_h, J_h, a_h = self._points(self.hand, self.hd, state.q, state.v, self.tips)
-        p_c, J_oc, a_c = self._points(self.obj, self.od, state.qo, state.vo,
+        p_h, J_h, a_h = self.points(self.hand, self.hd, state.q, state.v, self.tips)
+        p_c, J_oc, a_c = self.points(self.obj, self.od, state.qo, state.vo,
                                       self.contacts + [self.tool])
         p_s, J_s, a_s = p_c[k:], J_oc[k:], a_c[k:]
         p_c, J_oc, a_c = p_c[:k], J_oc[:k], a_c[:k]
@@ -162,7 +162,7 @@ class HandPlant:
         targets = np.concatenate([com + R @ c for c in self.grasp.contacts])
         q = np.asarray(q_guess, dtype=float).copy()
         for _ in range(100):
-            p, J, _ = self._points(self.hand, self.hd, q, np.zeros(self.hand.nv), self.tips)
+            p, J, _ = self.points(self.hand, self.hd, q, np.zeros(self.hand.nv), self.tips)
             e = targets - p
             if np.abs(e).max() < 1e-14:
                 break

@@ -185,12 +185,12 @@ class GeneratedFunction:
             if status == self._nonfinite_input:
                 self._check(inputs, batch=False)
             if status == self._invalid_input:
-                self._check_symmetric(inputs)
+                self._check_declared(inputs)
             self._raise_status(status)
         out = self._out.copy()
         return {p.name: p.from_flat(out[p.offset : p.offset + p.size]) for p in self.outputs}
 
-    def _check_symmetric(self, inputs: dict[str, object]) -> None:
+    def _check_declared(self, inputs: dict[str, object]) -> None:
         """InputError naming the first input that must be symmetric (or positive) and is not."""
         for port in self.inputs:
             if port.positive and not np.all(np.asarray(inputs[port.name], dtype=float) > 0):

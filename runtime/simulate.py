@@ -82,21 +82,21 @@ class SimulationResult:
 
 def simulate(plant: PinocchioPlant, controller: Controller, q0: np.ndarray, qd0: np.ndarray,
              dt: float, duration: float) -> SimulationResult:
-    """Run ``controller(t, q, qd) -> tau`` against ``plant`` at sample time ``dt``."""
-    if dt <= 0 or duration <= 0:
-        raise ValueError(f"dt and duration must be positive, got dt={dt}, duration={duration}")
-    steps = int(round(duration / dt))
-    t = np.arange(steps + 1) * dt
-    Q = np.zeros((steps + 1, plant.model.nq))
-    V = np.zeros((steps + 1, plant.model.nv))
-    T = np.zeros((steps + 1, plant.model.nv))
-    q, v = np.asarray(q0, dtype=float), np.asarray(qd0, dtype=float)
-    for k in range(steps + 1):
-        Q[k], V[k] = q, v
-        tau = np.asarray(controller(float(t[k]), q, v), dtype=float)
-        if tau.shape != (plant.model.nv,) or not np.all(np.isfinite(tau)):
-            raise ValueError(f"controller returned an invalid torque at t = {t[k]:.4f}: {tau}")
-        T[k] = tau
-        if k < steps:
-            q, v = plant.step(q, v, tau, dt)
-    return SimulationResult(t, Q, V, T)
+    """Run ``controller(t, q, qd) -> tau`` against ``plant`` at sample time ``dt``
+    (``zero_order_hold`` on the state (q, qd))."""
+    taus: list[np.ndarray] = []
+
+    def sampled(t: float, x: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+        taus.append(np.asarray(controller(t, x[0], x[1]), dtype=float))
+        return taus[-1]
+
+    def step(t: float, x: tuple[np.ndarray, np.ndarray], tau: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray]:
+        return plant.step(x[0], x[1], tau, dt)
+
+    x0 = (np.asarray(q0, dtype=float), np.asarray(qd0, dtype=float))
+    states = zero_order_hold(step, sampled, x0, plant.model.nv, dt, duration)
+    t = np.arange(len(states)) * dt
+    taus.append(taus[-1] if taus else np.zeros(plant.model.nv))  # last row: the last torque
+    return SimulationResult(t, np.array([x[0] for x in states]),
+                            np.array([x[1] for x in states]), np.array(taus))

@@ -208,14 +208,15 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         dyn = plant.solve(x, out["tau"], stabilize=False)
         last["f_s"] = dyn.f_s
         X, J_A, JAdot_vo, _ = tool.kinematics(x.qo, x.vo)
-        u_true = np.array([X[0], X[1], X[3], X[4], X[5]]) if spec.inverse else out["u"]
+        u_exact = tool.coordinates(X)
+        u_true = out["u"] if u_exact is None else u_exact
         J_r = tool.J_r(u_true)
         ud_true = np.linalg.lstsq(J_r, J_A @ x.vo, rcond=None)[0]
-        Jr_dot_ud = np.asarray(tool._Jr_dot_ud(*u_true, *ud_true), dtype=float).ravel()
+        Jr_dot_ud = tool.Jr_dot_ud(u_true, ud_true)
         udd_true = np.linalg.lstsq(J_r, J_A @ dyn.vdo + JAdot_vo - Jr_dot_ud, rcond=None)[0]
         commanded = udd_d + k_v * (ud_d - out["u_dot"]) + k_p * out["e_r"]
-        p_h, J_h, _ = plant._points(plant.hand, plant.hd, x.q, x.v, plant.tips)
-        p_c, J_oc, _ = plant._points(plant.obj, plant.od, x.qo, x.vo, plant.contacts)
+        p_h, J_h, _ = plant.points(plant.hand, plant.hd, x.q, x.v, plant.tips)
+        p_c, J_oc, _ = plant.points(plant.obj, plant.od, x.qo, x.vo, plant.contacts)
         log.add(t=t, e_r=out["e_r"], e_rd=ud_d - out["u_dot"], e_f=out["e_f"], lam=dyn.f_s,
                 grasp_drift=float(np.abs(J_h @ x.v - J_oc @ x.vo).max()),
                 lambda_d=lambda_d[0], u_true=u_true, u_meas=out["u"],

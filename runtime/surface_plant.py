@@ -67,6 +67,8 @@ class SurfacePlant:
         self._J_r = sp.lambdify(u, surface.J_r, "numpy")
         self._Jr_dot_ud = sp.lambdify(u + ud, Jr_dot_ud, "numpy")
         self._B = sp.lambdify(u, surface.B, "numpy") if surface.B is not None else None
+        self._inverse = (sp.lambdify(surface.X, sp.Matrix(surface.inverse), "numpy")
+                         if surface.inverse is not None else None)
         self.baumgarte = baumgarte
 
     # --- the surface (numpy) ---------------------------------------------------------------
@@ -76,6 +78,10 @@ class SurfacePlant:
 
     def J_r(self, u: np.ndarray) -> np.ndarray:
         return np.asarray(self._J_r(*u), dtype=float).reshape(self.surface.m, self.surface.r)
+
+    def Jr_dot_ud(self, u: np.ndarray, ud: np.ndarray) -> np.ndarray:
+        """J_r' u' (m) at (u, u')."""
+        return np.asarray(self._Jr_dot_ud(*u, *ud), dtype=float).reshape(-1)
 
     def B(self, u: np.ndarray) -> np.ndarray:
         """An orthonormal basis of null(J_r^T) (SVD), to express mu as lambda where the task's
@@ -109,13 +115,23 @@ class SurfacePlant:
         P[3:, 3:] = E
         return np.concatenate([oMf.translation, rpy]), J_A, Jdot_qd, P.T
 
-    def error(self, state: SurfaceState) -> np.ndarray:
-        """X(q) - phi(u), angles wrapped."""
-        X, _, _, _ = self.kinematics(state.q, state.v)
-        e = X - self.phi(state.u)
+    def pose_difference(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
+        """X - Y with the angle differences wrapped to (-pi, pi] (pose surfaces)."""
+        e = X - Y
         if self.surface.space == "pose":
             e[3:] = _wrap(e[3:])
         return e
+
+    def coordinates(self, X: np.ndarray) -> np.ndarray | None:
+        """u(X) from the surface's closed-form inverse; None if it has none."""
+        if self._inverse is None:
+            return None
+        return np.asarray(self._inverse(*X), dtype=float).reshape(-1)
+
+    def error(self, state: SurfaceState) -> np.ndarray:
+        """X(q) - phi(u), angles wrapped."""
+        X, _, _, _ = self.kinematics(state.q, state.v)
+        return self.pose_difference(X, self.phi(state.u))
 
     def solve(self, state: SurfaceState, tau: np.ndarray, stabilize: bool = True
               ) -> SurfaceDynamics:
@@ -135,11 +151,9 @@ class SurfacePlant:
         K[n + r:, n:n + r] = -J_r
         rhs = np.zeros(n + r + m)
         rhs[:n] = tau - h
-        rhs[n + r:] = np.asarray(self._Jr_dot_ud(*u, *ud), dtype=float).reshape(-1) - JAdot_qd
+        rhs[n + r:] = self.Jr_dot_ud(u, ud) - JAdot_qd
         if stabilize:
-            e = X - self.phi(u)
-            if self.surface.space == "pose":
-                e[3:] = _wrap(e[3:])
+            e = self.pose_difference(X, self.phi(u))
             de = J_A @ v - J_r @ ud
             rhs[n + r:] -= 2.0 * self.baumgarte * de + self.baumgarte ** 2 * e
         x = np.linalg.solve(K, rhs)
@@ -173,9 +187,7 @@ class SurfacePlant:
         target = self.phi(u)
         for _ in range(iterations):
             X, J_A, _, _ = self.kinematics(q, np.zeros(self.model.nv))
-            e = target - X
-            if self.surface.space == "pose":
-                e[3:] = _wrap(e[3:])
+            e = self.pose_difference(target, X)
             if np.linalg.norm(e) < 1e-13:
                 break
             q = pin.integrate(self.model, q, np.linalg.lstsq(J_A, e, rcond=None)[0])

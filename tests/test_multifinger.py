@@ -60,9 +60,9 @@ def _consistent_states(task, plant, rng, count):
         ud = rng.uniform(-0.3, 0.3, 5)
         _, J_A, _, _ = tool.kinematics(qo, np.zeros(6))
         vo = np.linalg.lstsq(J_A, shape.J_r(u) @ ud, rcond=None)[0]
-        _, J_h, _ = hand_plant._points(hand_plant.hand, hand_plant.hd, q, np.zeros(9),
+        _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, q, np.zeros(9),
                                        hand_plant.tips)
-        _, J_oc, _ = hand_plant._points(hand_plant.obj, hand_plant.od, qo, vo,
+        _, J_oc, _ = hand_plant.points(hand_plant.obj, hand_plant.od, qo, vo,
                                         hand_plant.contacts)
         out.append((HandState(q, np.linalg.solve(J_h, J_oc @ vo), qo, vo), u, ud))
     return out
@@ -124,7 +124,7 @@ def test_grasp_function_against_pinocchio(task, module, plant):
         oMo = hand_plant.od.oMi[1]
         X, J_A, _, _ = tool.kinematics(state.qo, state.vo)
         Y = np.concatenate([oMo.rotation @ state.vo[:3], oMo.rotation @ state.vo[3:]])
-        _, J_h, _ = hand_plant._points(hand_plant.hand, hand_plant.hd, state.q, state.v,
+        _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, state.q, state.v,
                                        hand_plant.tips)
         worst = max(worst, rel_err(out["G"], grasp_matrix(task.grasp.contacts, oMo.rotation)),
                     rel_err(out["J_hand"], J_h), rel_err(out["X_s"], X), rel_err(out["Y"], Y),
@@ -293,7 +293,7 @@ def test_erratum_41_42_drop_velocity_product_terms(task, plant):
     hand_plant, _ = plant
     state, _, _ = _consistent_states(task, plant, np.random.default_rng(6), 1)[0]
     state.vo[3:] = [0.5, -0.3, 0.8]  # a clear angular velocity
-    _, _, drift = hand_plant._points(hand_plant.obj, hand_plant.od, state.qo, state.vo,
+    _, _, drift = hand_plant.points(hand_plant.obj, hand_plant.od, state.qo, state.vo,
                                      hand_plant.contacts)
     pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.qo)
     R = hand_plant.od.oMi[1].rotation

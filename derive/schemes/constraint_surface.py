@@ -98,6 +98,16 @@ def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.
     return u
 
 
+def measure_coordinates(spec: SurfaceSpec, X: cs.SX, X_dot: cs.SX, u_guess: cs.SX | None
+                        ) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
+    """(u, u', phi(u), pivot ratio) from a measured pose X and its rate X' (= J q' for an arm):
+    u from ``solve_coordinates``, u' = (J_r^T J_r)^-1 J_r^T X' (exact on the surface)."""
+    u = solve_coordinates(spec, X, u_guess)
+    phi, J_r, _, _ = surface_terms(spec, u, cs.SX.zeros(spec.r))
+    K = Cholesky(cs.mtimes(J_r.T, J_r))
+    return u, K.solve(cs.mtimes(J_r.T, X_dot)), phi, K.pivot_ratio
+
+
 def guess_input(task: Task) -> tuple[dict[str, cs.SX], cs.SX | None]:
     spec = surface_spec(task)
     if spec.inverse is not None:
@@ -113,7 +123,7 @@ def surface_function(task: Task) -> cs.Function:
     u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
     phi, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
     return make_function("surface", {"u": u, "u_dot": u_dot},
-                     {"phi": phi, "J_r": J_r, "Jr_dot_ud": Jr_dot_ud, "B": B})
+                         {"phi": phi, "J_r": J_r, "Jr_dot_ud": Jr_dot_ud, "B": B})
 
 
 def surface_coordinates_function(task: Task) -> cs.Function:
@@ -123,18 +133,15 @@ def surface_coordinates_function(task: Task) -> cs.Function:
     q, qd = robot_symbols(task.robot, "q", "qd")
     pose = _Pose(task, q, qd)
     extra, u_guess = guess_input(task)
-    u = solve_coordinates(spec, pose.X, u_guess)
-    phi, J_r, _, _ = surface_terms(spec, u, cs.SX.zeros(spec.r))
-    u_dot = Cholesky(cs.mtimes(J_r.T, J_r)).solve(cs.mtimes(J_r.T, cs.mtimes(pose.J, qd)))
+    u, u_dot, phi, _ = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, qd), u_guess)
     return make_function("surface_coordinates", {"q": q, "qd": qd, **extra},
-                     {"u": u, "u_dot": u_dot, "X": pose.X,
-                      "residual": cs.norm_2(pose.X - phi)})
+                         {"u": u, "u_dot": u_dot, "X": pose.X,
+                          "residual": cs.norm_2(pose.X - phi)})
 
 
-def _dynamics_terms(task: Task, q: cs.SX, qd: cs.SX, u: cs.SX, u_dot: cs.SX):
-    """M, H = J^-1 J_r (14), N_cal (13), J, B, J^-1 via Cholesky of J J^T, and the pivot."""
+def _dynamics_terms(task: Task, pose: _Pose, qd: cs.SX, u: cs.SX, u_dot: cs.SX):
+    """M, H = J^-1 J_r (14), N_cal (13), B and the pivot of J J^T (J^-1 = J^T (J J^T)^-1)."""
     spec = surface_spec(task)
-    pose = _Pose(task, q, qd)
     sym = pose.sym
     M = sym.crba()
     N = sym.rnea(qd, None, gravity=True)
@@ -146,7 +153,7 @@ def _dynamics_terms(task: Task, q: cs.SX, qd: cs.SX, u: cs.SX, u_dot: cs.SX):
 
     H = J_inv(J_r)
     N_cal = cs.mtimes(M, J_inv(Jr_dot_ud - pose.Jdot_qd)) + N
-    return pose, M, H, N_cal, B, J_r, JJt.pivot_ratio
+    return M, H, N_cal, B, JJt.pivot_ratio
 
 
 def surface_dynamics_function(task: Task) -> cs.Function:
@@ -156,11 +163,13 @@ def surface_dynamics_function(task: Task) -> cs.Function:
     q, qd = robot_symbols(task.robot, "q", "qd")
     u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
     tau = cs.SX.sym("tau", task.robot.nv)
-    pose, M, H, N_cal, B, _, _ = _dynamics_terms(task, q, qd, u, u_dot)
+    pose = _Pose(task, q, qd)
+    M, H, N_cal, B, _ = _dynamics_terms(task, pose, qd, u, u_dot)
     A = cs.horzcat(cs.mtimes(M, H), cs.mtimes(pose.J.T, B))
     x = cs.solve(A, tau - N_cal)
-    return make_function("surface_dynamics", {"q": q, "qd": qd, "u": u, "u_dot": u_dot, "tau": tau},
-                     {"H": H, "N_cal": N_cal, "u_ddot": x[:spec.r], "lambda": x[spec.r:]})
+    return make_function("surface_dynamics",
+                         {"q": q, "qd": qd, "u": u, "u_dot": u_dot, "tau": tau},
+                         {"H": H, "N_cal": N_cal, "u_ddot": x[:spec.r], "lambda": x[spec.r:]})
 
 
 def cole_control_function(task: Task) -> cs.Function:
@@ -182,12 +191,9 @@ def cole_control_function(task: Task) -> cs.Function:
     lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
     f_meas = cs.SX.sym("f_meas", 6 if spec.space == "pose" else 3)
     k_p, k_v, k_f, dt = (cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt"))
-    pose0 = _Pose(task, q, qd)
-    u = solve_coordinates(spec, pose0.X, u_guess)
-    phi, J_r0, _, _ = surface_terms(spec, u, cs.SX.zeros(r))
-    G = Cholesky(cs.mtimes(J_r0.T, J_r0))
-    u_dot = G.solve(cs.mtimes(J_r0.T, cs.mtimes(pose0.J, qd)))
-    pose, M, H, N_cal, B, _, pivot = _dynamics_terms(task, q, qd, u, u_dot)
+    pose = _Pose(task, q, qd)
+    u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, qd), u_guess)
+    M, H, N_cal, B, pivot = _dynamics_terms(task, pose, qd, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(pose.P_T, f_meas)))
     e_r, e_rd = u_d - u, ud_d - u_dot
@@ -201,8 +207,8 @@ def cole_control_function(task: Task) -> cs.Function:
          "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,
          "dt": dt},
         {"tau": tau, "u": u, "u_dot": u_dot, "lambda": lam, "e_r": e_r, "e_f": e_f,
-         "z_next": z_next, "residual": cs.norm_2(pose0.X - phi),
-         "pivot_ratio": min_ratio(pivot, G.pivot_ratio, BtB.pivot_ratio)},
+         "z_next": z_next, "residual": cs.norm_2(pose.X - phi),
+         "pivot_ratio": min_ratio(pivot, pivot_u, BtB.pivot_ratio)},
     )
 
 

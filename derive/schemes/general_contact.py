@@ -116,7 +116,7 @@ def contact_function(task: Task) -> cs.Function:
     gram = Cholesky(cs.mtimes(N.T, N))
     Tdot_beta = -cs.mtimes(N, gram.solve(cs.mtimes(Ndot.T, theta)))
     return make_function("contact", {"q": q, "qd": qd, "v_e": v_e},
-                     {"N": N, "T": T, "Tdot_beta": Tdot_beta, "theta": theta})
+                         {"N": N, "T": T, "Tdot_beta": Tdot_beta, "theta": theta})
 
 
 def contact_dynamics_function(task: Task) -> cs.Function:

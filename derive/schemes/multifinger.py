@@ -51,7 +51,7 @@ from ..robot import (
 )
 from ..spatial import skew
 from .constraint_surface import PORTS as SURFACE_PORTS
-from .constraint_surface import guess_input, solve_coordinates, surface_spec, surface_terms
+from .constraint_surface import guess_input, measure_coordinates, surface_spec, surface_terms
 
 if TYPE_CHECKING:
     from ..grasp import GraspSpec
@@ -119,13 +119,10 @@ class _Grasp:
 
 
 def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs.SX, cs.SX]:
-    """u, u' and J_r at the measured object pose."""
-    spec = surface_spec(task)
-    u = solve_coordinates(spec, g.X_s, u_guess)
-    _, J_r, _, _ = surface_terms(spec, u, cs.SX.zeros(spec.r))
-    K = Cholesky(cs.mtimes(J_r.T, J_r))
-    u_dot = K.solve(cs.mtimes(J_r.T, cs.mtimes(g.U_bar, g.Y)))
-    return u, u_dot, K.pivot_ratio
+    """u, u' and the pivot ratio at the measured object pose (Xdot_s = Ubar Y)."""
+    u, u_dot, _, pivot = measure_coordinates(surface_spec(task), g.X_s,
+                                             cs.mtimes(g.U_bar, g.Y), u_guess)
+    return u, u_dot, pivot
 
 
 def grasp_function(task: Task) -> cs.Function:
@@ -136,8 +133,8 @@ def grasp_function(task: Task) -> cs.Function:
     g = _Grasp(task, q, qd)
     u, u_dot, _ = _measured_u(task, g, u_guess)
     return make_function("grasp", {"q": q, "qd": qd, **extra},
-                     {"G": g.G, "U_bar": g.U_bar, "J_hand": g.J, "X_s": g.X_s, "Y": g.Y,
-                      "u": u, "u_dot": u_dot, "grasp_residual": g.residual})
+                         {"G": g.G, "U_bar": g.U_bar, "J_hand": g.J, "X_s": g.X_s, "Y": g.Y,
+                          "u": u, "u_dot": u_dot, "grasp_residual": g.residual})
 
 
 def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX]:

@@ -50,7 +50,7 @@ def special_basis_function(task: Task) -> cs.Function:
     chol = Cholesky(Phi)
     T1, S2, pivot = special_basis(S1, T2, Phi, chol.solve(S1))
     return make_function("special_basis", {"S1": S1, "T2": T2, "Phi_r": Phi},
-                     {"T1": T1, "S2": S2, "pivot_ratio": min_ratio(chol.pivot_ratio, pivot)})
+                         {"T1": T1, "S2": S2, "pivot_ratio": min_ratio(chol.pivot_ratio, pivot)})
 
 
 def unknown_env_contact_function(task: Task) -> cs.Function:
