@@ -16,9 +16,12 @@ The C consists of CasADi's CodeGenerator output (entry points ``<name>_<fn>``, `
 work vectors, sized at generation time: the caller owns every buffer, nothing is allocated.
 Status: 0 ok, < 0 error (see ``STATUS_CODES``); on error every output is zero.
 
-CasADi's output is post-processed in two ways only: a banner naming the task and the derive
-modules, and ``(void)`` casts for the parameters CasADi leaves unused, so that the file compiles
-under ``-std=c99 -pedantic -Wall -Wextra -Werror``.
+CasADi's output is post-processed in three ways only: a banner naming the task and the derive
+modules; ``(void)`` casts for the parameters CasADi leaves unused, so that the file compiles
+under ``-std=c99 -pedantic -Wall -Wextra -Werror``; and CasADi's ``casadi_fmax``/``casadi_fmin``
+helpers written as comparisons with C99's NaN rule instead of calls to libm's fmax/fmin, which
+compilers inline only under -ffinite-math-only (the pivot guards use one or two per Cholesky
+pivot: about 70 calls, a fifth of ``decoupled_control``'s time; docs/performance.md).
 """
 
 from __future__ import annotations
@@ -89,6 +92,20 @@ class Registered:
 
 
 _FUNC_DEF = re.compile(r"^(?:static |CASADI_SYMBOL_EXPORT )?[\w \*]*?\b\w+\(([^;(){}]*)\)\s*\{\s*$")
+
+
+_LIBM_MINMAX = {
+    "  return fmax(x, y);": "  return (x > y || y != y) ? x : y; /* fmax: a NaN argument loses */",
+    "  return fmin(x, y);": "  return (x < y || y != y) ? x : y; /* fmin: a NaN argument loses */",
+}
+
+
+def _inline_min_max(code: str) -> str:
+    """CasADi's casadi_fmax/casadi_fmin bodies without the libm call (same results: C99
+    fmax/fmin return the other argument when one is NaN)."""
+    for call, inline in _LIBM_MINMAX.items():
+        code = code.replace(call, inline)
+    return code
 
 
 def _void_unused_parameters(code: str) -> str:
@@ -171,12 +188,44 @@ class CodegenContext:
             "#ifdef __FAST_MATH__",
             '#error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"',
             "#endif", "",
+            "/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;",
+            "   two branch-free sums instead of one test and branch per entry. */",
+            f"static int {self.name}_finite(const casadi_real* x, int n) {{",
+            "  int k;",
+            "  casadi_real s0 = 0, s1 = 0;",
+            "  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }",
+            "  if (k < n) s0 += x[k] * 0;",
+            "  return s0 + s1 == 0;",
+            "}", "",
         ]
+        ports = [port for reg in self.functions for _, _, port in self._ports(reg, True)]
+        if any(port.positive for port in ports):
+            typed += [
+                "/* 1 if x[0..n) are all > 0 (NaN is not). */",
+                f"static int {self.name}_positive(const casadi_real* x, int n) {{",
+                "  int k, ok = 1;",
+                "  for (k = 0; k < n; ++k) ok &= x[k] > 0;",
+                "  return ok;",
+                "}", "",
+            ]
+        if any(port.symmetric for port in ports):
+            typed += [
+                f"/* 1 if the n x n column-major a is symmetric: relative "
+                f"{SYMMETRY_TOLERANCE!r} per entry pair. */",
+                f"static int {self.name}_symmetric(const casadi_real* a, int n) {{",
+                "  int i, j, ok = 1;",
+                "  for (j = 0; j < n; ++j)",
+                "    for (i = j + 1; i < n; ++i)",
+                f"      ok &= fabs(a[i + n * j] - a[j + n * i]) <= {SYMMETRY_TOLERANCE!r} * "
+                "(fabs(a[i + n * j]) + fabs(a[j + n * i]));",
+                "  return ok;",
+                "}", "",
+            ]
         for reg in self.functions:
             typed.append(self._typed_definitions(reg))
         return (
             self._comment_banner()
-            + _void_unused_parameters(casadi_c)
+            + _inline_min_max(_void_unused_parameters(casadi_c))
             + "\n"
             + "\n".join(typed)
         )
@@ -256,24 +305,19 @@ class CodegenContext:
         lines += ["}", ""]
         lines += [
             f"int {f}_eval(const {f}_in* in, {f}_out* out, {f}_workspace* work) {{",
-            "  int k;",
             "  if (!out) return " + st + "NULL_POINTER;",
             f"  if (!in || !work) {{ {f}_zero(out); return {st}NULL_POINTER; }}",
         ]
-        for name, numel, _ in ins:
-            lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(in->{name}[k])) "
-                         f"{{ {f}_zero(out); return {st}NONFINITE_INPUT; }}")
+        fin = f"{self.name}_finite"
+        finite_in = " || ".join(f"!{fin}(in->{name}, {numel})" for name, numel, _ in ins)
+        lines.append(f"  if ({finite_in}) {{ {f}_zero(out); return {st}NONFINITE_INPUT; }}")
         for name, sp, port in self._ports(reg, True):
             if port.positive:
-                lines.append(f"  for (k = 0; k < {sp.numel()}; ++k) if (!(in->{name}[k] > 0)) "
+                lines.append(f"  if (!{self.name}_positive(in->{name}, {sp.numel()})) "
                              f"{{ {f}_zero(out); return {st}INVALID_INPUT; }}")
             if port.symmetric:
-                n = sp.size1()
-                lines.append(f"  {{ int i, j; for (j = 0; j < {n}; ++j) for (i = j + 1; i < {n}; "
-                             f"++i) if (fabs(in->{name}[i + {n} * j] - in->{name}[j + {n} * i]) "
-                             f"> {SYMMETRY_TOLERANCE!r} * (fabs(in->{name}[i + {n} * j]) + "
-                             f"fabs(in->{name}[j + {n} * i]))) {{ {f}_zero(out); "
-                             f"return {st}INVALID_INPUT; }} }}")
+                lines.append(f"  if (!{self.name}_symmetric(in->{name}, {sp.size1()})) "
+                             f"{{ {f}_zero(out); return {st}INVALID_INPUT; }}")
         for k, (name, _, _) in enumerate(ins):
             lines.append(f"  work->arg[{k}] = in->{name};")
         for k, (name, _, _) in enumerate(outs):
@@ -283,9 +327,8 @@ class CodegenContext:
         if any(name == "pivot_ratio" for name, _, _ in outs):
             lines.append(f"  if (!(out->pivot_ratio[0] >= {PIVOT_THRESHOLD!r})) "
                          f"{{ {f}_zero(out); return {st}SINGULAR; }}")
-        for name, numel, _ in outs:
-            lines.append(f"  for (k = 0; k < {numel}; ++k) if (!isfinite(out->{name}[k])) "
-                         f"{{ {f}_zero(out); return {st}NONFINITE_OUTPUT; }}")
+        finite_out = " || ".join(f"!{fin}(out->{name}, {numel})" for name, numel, _ in outs)
+        lines.append(f"  if ({finite_out}) {{ {f}_zero(out); return {st}NONFINITE_OUTPUT; }}")
         lines += [f"  return {st}OK;", "}", ""]
         lines += [
             f"int {f}_eval_batch(long n, const {f}_in* in, {f}_out* out, {f}_workspace* work,"

@@ -255,16 +255,18 @@ class OperationalSpace:
     """Operational-space model of the operational frame (000 Eq. 13; Khatib 1987), LWA
     coordinates at the frame origin, for a robot with nv >= 6 and J of full row rank:
 
-    Lambda_inv = J M^-1 J^T (= Phi^r of 004), Lambda_0 (Eq. 13) = Lambda_inv^-1 (6 x 6);
-    bias = J M^-1 h - J'qd (6), the frame's acceleration at tau = 0 with the sign flipped, so
-    that mu_p = mu_0 + p_0 = Lambda_0 bias and Lambda_0 thetadot + mu_p + f_c = f when
-    tau = J^T f. ``lambda_times(x)`` = Lambda_0 x by two triangular solves (no inverse is
-    formed unless ``Lambda_0`` itself is used); ``pivot_ratio``: smallest relative Cholesky
-    pivot of M and of Lambda_inv.
+    M = L L^T (``M_chol``), W = L^-1 J^T (nv x 6), so that J M^-1 x = W^T (L^-1 x) costs one
+    forward substitution; Lambda_inv = W^T W = J M^-1 J^T (= Phi^r of 004), Lambda_0 (Eq. 13) =
+    Lambda_inv^-1 (6 x 6); bias = J M^-1 h - J'qd (6), the frame's acceleration at tau = 0
+    with the sign flipped, so that mu_p = mu_0 + p_0 = Lambda_0 bias and Lambda_0 thetadot +
+    mu_p + f_c = f when tau = J^T f. ``lambda_times(x)`` = Lambda_0 x by two triangular solves
+    (no inverse is formed unless ``Lambda_0`` itself is used); ``pivot_ratio``: smallest
+    relative Cholesky pivot of M and of Lambda_inv.
     """
 
     J: cs.SX
     M_chol: Cholesky
+    W: cs.SX
     Lambda_inv: cs.SX
     Lambda_inv_chol: Cholesky
     bias: cs.SX
@@ -282,12 +284,15 @@ class OperationalSpace:
     def mu_p(self) -> cs.SX:
         return self.lambda_times(self.bias)
 
-    def null_space_torque(self, tau_0: cs.SX) -> cs.SX:
-        """(1 - J^T Jbar^T) tau_0 with Jbar = M^-1 J^T Lambda_0 (the dynamically consistent
-        inverse): the part of tau_0 that leaves the frame's acceleration unchanged (zero for
-        nv = 6)."""
-        return tau_0 - cs.mtimes(self.J.T, self.lambda_times(
-            cs.mtimes(self.J, self.M_chol.solve(tau_0))))
+    def J_Minv(self, x: cs.SX) -> cs.SX:
+        """J M^-1 x (6 x k) = W^T L^-1 x."""
+        return cs.mtimes(self.W.T, self.M_chol.solve_lower(x))
+
+    def torque(self, f: cs.SX, tau_0: cs.SX) -> cs.SX:
+        """tau = J^T f + (1 - J^T Jbar^T) tau_0 (nv), Jbar = M^-1 J^T Lambda_0 the dynamically
+        consistent inverse: tau_0 adds only torque that leaves the frame's acceleration
+        unchanged (none for nv = 6). Evaluated as J^T (f - Lambda_0 J M^-1 tau_0) + tau_0."""
+        return cs.mtimes(self.J.T, f - self.lambda_times(self.J_Minv(tau_0))) + tau_0
 
 
 def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
@@ -302,8 +307,8 @@ def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
     W = M_chol.solve_lower(J.T)  # L^-1 J^T, nv x 6
     Lambda_inv = cs.mtimes(W.T, W)
     Lambda_inv_chol = Cholesky(Lambda_inv)
-    bias = cs.mtimes(J, M_chol.solve(h)) - Jdot_qd
-    return OperationalSpace(J, M_chol, Lambda_inv, Lambda_inv_chol, bias,
+    bias = cs.mtimes(W.T, M_chol.solve_lower(h)) - Jdot_qd
+    return OperationalSpace(J, M_chol, W, Lambda_inv, Lambda_inv_chol, bias,
                             min_ratio(M_chol.pivot_ratio, Lambda_inv_chol.pivot_ratio))
 
 

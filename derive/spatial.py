@@ -42,6 +42,22 @@ def sx(value: object) -> cs.SX:
     return cs.SX(cs.DM(arr if arr.ndim > 0 else arr.reshape(1, 1)))
 
 
+SNAP_TOLERANCE = 1e-14
+
+
+def snap_unit_entries(a: Any) -> np.ndarray:
+    """``a`` with entries within ``SNAP_TOLERANCE`` of 0, 1 or -1 replaced by those values.
+
+    URDF rotations such as rpy = (pi/2, 0, 0) reach Pinocchio as cos(pi/2) = 6e-17 and
+    1 - 2e-16; exact zeros and ones let CasADi drop the products with them
+    (docs/performance.md). The change to the model is below 1e-14.
+    """
+    out = np.array(a, dtype=np.float64)
+    for target in (0.0, 1.0, -1.0):
+        out[np.abs(out - target) < SNAP_TOLERANCE] = target
+    return out
+
+
 def skew(v: Vec3) -> cs.SX:
     """[v]x, the 3x3 matrix with [v]x u = v x u."""
     return cs.vertcat(
@@ -90,8 +106,10 @@ class Placement:
 
     @staticmethod
     def from_se3(M: Any) -> Placement:
-        """A constant placement from a ``pinocchio.SE3``."""
-        return Placement(sx(M.rotation), sx(np.asarray(M.translation).reshape(3, 1)))
+        """A constant placement from a ``pinocchio.SE3``, rounding-noise entries snapped
+        (``snap_unit_entries``) so that the joint placements' 0 and +-1 simplify away."""
+        return Placement(sx(snap_unit_entries(M.rotation)),
+                         sx(snap_unit_entries(np.asarray(M.translation).reshape(3, 1))))
 
     def __mul__(self, other: Placement) -> Placement:
         """aMc = aMb * bMc."""

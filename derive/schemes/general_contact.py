@@ -186,7 +186,7 @@ def decoupled_control_function(task: Task) -> cs.Function:
     f_ccomm = f_cu - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_cu)))
     accel = theta_dot_comm + cs.mtimes(Phi_e, f_ccomm) + Tdb + b_e
     f = osp.lambda_times(accel + osp.bias) + f_ccomm
-    tau = cs.mtimes(osp.J.T, f) + osp.null_space_torque(tau_0)
+    tau = osp.torque(f, tau_0)
     pivot = min_ratio(osp.pivot_ratio, KN.pivot_ratio, KT.pivot_ratio)
     return make_function(
         "decoupled_control",

@@ -102,7 +102,7 @@ def unknown_env_control_function(task: Task) -> cs.Function:
     osp = operational_space(SymbolicRobot(robot, q), qd)
     T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
     f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
-    tau = cs.mtimes(osp.J.T, f_r) + osp.null_space_torque(tau_0)
+    tau = osp.torque(f_r, tau_0)
     return make_function(
         "unknown_env_control",
         {"q": q, "qd": qd, "S1": S1, "T2": T2, "u_m": u_m, "u_f": u_f, "tau_0": tau_0},

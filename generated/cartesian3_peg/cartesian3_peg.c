@@ -757,6 +757,23 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_work_bytes(casadi_int *sz_a
 #error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
 #endif
 
+/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
+   two branch-free sums instead of one test and branch per entry. */
+static int cartesian3_peg_finite(const casadi_real* x, int n) {
+  int k;
+  casadi_real s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
+  if (k < n) s0 += x[k] * 0;
+  return s0 + s1 == 0;
+}
+
+/* 1 if x[0..n) are all > 0 (NaN is not). */
+static int cartesian3_peg_positive(const casadi_real* x, int n) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
 static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
   int k;
   for (k = 0; k < 9; ++k) out->M[k] = 0;
@@ -768,11 +785,9 @@ static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
 }
 
 int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work) {
-  int k;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->q[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->qd[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->M;
@@ -782,12 +797,7 @@ int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian
   work->res[4] = out->J;
   work->res[5] = out->Jdot_qd;
   if (cartesian3_peg_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 9; ++k) if (!isfinite(out->M[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->h[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->g[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 16; ++k) if (!isfinite(out->oMf[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 18; ++k) if (!isfinite(out->J[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Jdot_qd[k])) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->M, 9) || !cartesian3_peg_finite(out->h, 3) || !cartesian3_peg_finite(out->g, 3) || !cartesian3_peg_finite(out->oMf, 16) || !cartesian3_peg_finite(out->J, 18) || !cartesian3_peg_finite(out->Jdot_qd, 6)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -821,11 +831,9 @@ static void cartesian3_peg_surface_zero(cartesian3_peg_surface_out* out) {
 }
 
 int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_peg_surface_out* out, cartesian3_peg_surface_workspace* work) {
-  int k;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->u[k])) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->u_dot[k])) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->u;
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
@@ -833,10 +841,7 @@ int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_
   work->res[2] = out->Jr_dot_ud;
   work->res[3] = out->B;
   if (cartesian3_peg_surface(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->phi[k])) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->J_r[k])) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->Jr_dot_ud[k])) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->B[k])) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->phi, 3) || !cartesian3_peg_finite(out->J_r, 3) || !cartesian3_peg_finite(out->Jr_dot_ud, 3) || !cartesian3_peg_finite(out->B, 6)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -870,11 +875,9 @@ static void cartesian3_peg_surface_coordinates_zero(cartesian3_peg_surface_coord
 }
 
 int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work) {
-  int k;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->q[k])) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->qd[k])) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->u;
@@ -882,10 +885,7 @@ int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordin
   work->res[2] = out->X;
   work->res[3] = out->residual;
   if (cartesian3_peg_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->u[k])) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->u_dot[k])) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->X[k])) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->residual[k])) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->X, 3) || !cartesian3_peg_finite(out->residual, 1)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -919,14 +919,9 @@ static void cartesian3_peg_surface_dynamics_zero(cartesian3_peg_surface_dynamics
 }
 
 int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work) {
-  int k;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->q[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->qd[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->u[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->u_dot[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->tau[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u;
@@ -937,10 +932,7 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
   work->res[2] = out->u_ddot;
   work->res[3] = out->lambda;
   if (cartesian3_peg_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->H[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->N_cal[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->u_ddot[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->lambda[k])) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->H, 3) || !cartesian3_peg_finite(out->N_cal, 3) || !cartesian3_peg_finite(out->u_ddot, 1) || !cartesian3_peg_finite(out->lambda, 2)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -979,25 +971,13 @@ static void cartesian3_peg_cole_control_zero(cartesian3_peg_cole_control_out* ou
 }
 
 int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work) {
-  int k;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->q[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->qd[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->u_d[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->ud_d[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->udd_d[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->lambda_d[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->f_meas[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->z[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_p[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_v[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_f[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_p[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_v[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_f[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->ud_d, 1) || !cartesian3_peg_finite(in->udd_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_positive(in->k_p, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  if (!cartesian3_peg_positive(in->k_v, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  if (!cartesian3_peg_positive(in->k_f, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  if (!cartesian3_peg_positive(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u_d;
@@ -1021,15 +1001,7 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   work->res[8] = out->pivot_ratio;
   if (cartesian3_peg_cole_control(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_SINGULAR; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->tau[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->u[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->u_dot[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->lambda[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->e_r[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->e_f[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->z_next[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->residual[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->pivot_ratio[k])) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->tau, 3) || !cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->e_r, 1) || !cartesian3_peg_finite(out->e_f, 2) || !cartesian3_peg_finite(out->z_next, 2) || !cartesian3_peg_finite(out->residual, 1) || !cartesian3_peg_finite(out->pivot_ratio, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 

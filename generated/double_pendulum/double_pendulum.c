@@ -814,6 +814,16 @@ CASADI_SYMBOL_EXPORT int double_pendulum_regressor_work_bytes(casadi_int *sz_arg
 #error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
 #endif
 
+/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
+   two branch-free sums instead of one test and branch per entry. */
+static int double_pendulum_finite(const casadi_real* x, int n) {
+  int k;
+  casadi_real s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
+  if (k < n) s0 += x[k] * 0;
+  return s0 + s1 == 0;
+}
+
 static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
   int k;
   for (k = 0; k < 4; ++k) out->M[k] = 0;
@@ -825,11 +835,9 @@ static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
 }
 
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work) {
-  int k;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->q[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->qd[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->M;
@@ -839,12 +847,7 @@ int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_
   work->res[4] = out->J;
   work->res[5] = out->Jdot_qd;
   if (double_pendulum_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 4; ++k) if (!isfinite(out->M[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->h[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->g[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 16; ++k) if (!isfinite(out->oMf[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 12; ++k) if (!isfinite(out->J[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Jdot_qd[k])) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out->M, 4) || !double_pendulum_finite(out->h, 2) || !double_pendulum_finite(out->g, 2) || !double_pendulum_finite(out->oMf, 16) || !double_pendulum_finite(out->J, 12) || !double_pendulum_finite(out->Jdot_qd, 6)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -875,18 +878,15 @@ static void double_pendulum_inverse_dynamics_zero(double_pendulum_inverse_dynami
 }
 
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work) {
-  int k;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->q[k])) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->qd[k])) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->qdd[k])) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2) || !double_pendulum_finite(in->qdd, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->qdd;
   work->res[0] = out->tau;
   if (double_pendulum_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 2; ++k) if (!isfinite(out->tau[k])) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out->tau, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -918,18 +918,15 @@ static void double_pendulum_coriolis_zero(double_pendulum_coriolis_out* out) {
 }
 
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work) {
-  int k;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->q[k])) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->qd[k])) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->C;
   work->res[1] = out->Mdot;
   if (double_pendulum_coriolis(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 4; ++k) if (!isfinite(out->C[k])) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 4; ++k) if (!isfinite(out->Mdot[k])) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out->C, 4) || !double_pendulum_finite(out->Mdot, 4)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -960,18 +957,15 @@ static void double_pendulum_regressor_zero(double_pendulum_regressor_out* out) {
 }
 
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work) {
-  int k;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->q[k])) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->qd[k])) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 2; ++k) if (!isfinite(in->qdd[k])) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2) || !double_pendulum_finite(in->qdd, 2)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->qdd;
   work->res[0] = out->Y;
   if (double_pendulum_regressor(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 40; ++k) if (!isfinite(out->Y[k])) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out->Y, 40)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 

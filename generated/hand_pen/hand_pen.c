@@ -72,7 +72,7 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x>y ? x : y;
 #else
-  return fmax(x, y);
+  return (x > y || y != y) ? x : y; /* fmax: a NaN argument loses */
 #endif
 }
 
@@ -81,7 +81,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x<y ? x : y;
 #else
-  return fmin(x, y);
+  return (x < y || y != y) ? x : y; /* fmin: a NaN argument loses */
 #endif
 }
 
@@ -9439,6 +9439,23 @@ CASADI_SYMBOL_EXPORT int hand_pen_hand_control_work_bytes(casadi_int *sz_arg, ca
 #error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
 #endif
 
+/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
+   two branch-free sums instead of one test and branch per entry. */
+static int hand_pen_finite(const casadi_real* x, int n) {
+  int k;
+  casadi_real s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
+  if (k < n) s0 += x[k] * 0;
+  return s0 + s1 == 0;
+}
+
+/* 1 if x[0..n) are all > 0 (NaN is not). */
+static int hand_pen_positive(const casadi_real* x, int n) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
 static void hand_pen_dynamics_zero(hand_pen_dynamics_out* out) {
   int k;
   for (k = 0; k < 81; ++k) out->M[k] = 0;
@@ -9450,11 +9467,9 @@ static void hand_pen_dynamics_zero(hand_pen_dynamics_out* out) {
 }
 
 int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work) {
-  int k;
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  for (k = 0; k < 9; ++k) if (!isfinite(in->q[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 9; ++k) if (!isfinite(in->qd[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->qd, 9)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->M;
@@ -9464,12 +9479,7 @@ int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out
   work->res[4] = out->J;
   work->res[5] = out->Jdot_qd;
   if (hand_pen_dynamics(work->arg, work->res, work->iw, work->w, 0)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 81; ++k) if (!isfinite(out->M[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 9; ++k) if (!isfinite(out->h[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 9; ++k) if (!isfinite(out->g[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 16; ++k) if (!isfinite(out->oMf[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 54; ++k) if (!isfinite(out->J[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Jdot_qd[k])) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
+  if (!hand_pen_finite(out->M, 81) || !hand_pen_finite(out->h, 9) || !hand_pen_finite(out->g, 9) || !hand_pen_finite(out->oMf, 16) || !hand_pen_finite(out->J, 54) || !hand_pen_finite(out->Jdot_qd, 6)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
   return HAND_PEN_STATUS_OK;
 }
 
@@ -9507,11 +9517,9 @@ static void hand_pen_grasp_zero(hand_pen_grasp_out* out) {
 }
 
 int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work) {
-  int k;
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  for (k = 0; k < 9; ++k) if (!isfinite(in->q[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 9; ++k) if (!isfinite(in->qd[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->qd, 9)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->G;
@@ -9523,14 +9531,7 @@ int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, ha
   work->res[6] = out->u_dot;
   work->res[7] = out->grasp_residual;
   if (hand_pen_grasp(work->arg, work->res, work->iw, work->w, 0)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 54; ++k) if (!isfinite(out->G[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->U_bar[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 81; ++k) if (!isfinite(out->J_hand[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->X_s[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Y[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(out->u[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(out->u_dot[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->grasp_residual[k])) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
+  if (!hand_pen_finite(out->G, 54) || !hand_pen_finite(out->U_bar, 36) || !hand_pen_finite(out->J_hand, 81) || !hand_pen_finite(out->X_s, 6) || !hand_pen_finite(out->Y, 6) || !hand_pen_finite(out->u, 5) || !hand_pen_finite(out->u_dot, 5) || !hand_pen_finite(out->grasp_residual, 1)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
   return HAND_PEN_STATUS_OK;
 }
 
@@ -9572,29 +9573,14 @@ static void hand_pen_hand_control_zero(hand_pen_hand_control_out* out) {
 }
 
 int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work) {
-  int k;
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  for (k = 0; k < 9; ++k) if (!isfinite(in->q[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 9; ++k) if (!isfinite(in->qd[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(in->u_d[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(in->ud_d[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(in->udd_d[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->lambda_d[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->f_meas[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->z[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_p[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_v[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_f[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->mu[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->margin[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->s_max[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_p[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_v[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_f[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->mu[k] > 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->qd, 9) || !hand_pen_finite(in->u_d, 5) || !hand_pen_finite(in->ud_d, 5) || !hand_pen_finite(in->udd_d, 5) || !hand_pen_finite(in->lambda_d, 1) || !hand_pen_finite(in->f_meas, 6) || !hand_pen_finite(in->z, 1) || !hand_pen_finite(in->k_p, 1) || !hand_pen_finite(in->k_v, 1) || !hand_pen_finite(in->k_f, 1) || !hand_pen_finite(in->dt, 1) || !hand_pen_finite(in->mu, 1) || !hand_pen_finite(in->margin, 1) || !hand_pen_finite(in->s_max, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (!hand_pen_positive(in->k_p, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  if (!hand_pen_positive(in->k_v, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  if (!hand_pen_positive(in->k_f, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  if (!hand_pen_positive(in->dt, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
+  if (!hand_pen_positive(in->mu, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u_d;
@@ -9624,18 +9610,7 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
   work->res[11] = out->pivot_ratio;
   if (hand_pen_hand_control(work->arg, work->res, work->iw, work->w, 0)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_SINGULAR; }
-  for (k = 0; k < 9; ++k) if (!isfinite(out->tau[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(out->u[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(out->u_dot[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->lambda[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 5; ++k) if (!isfinite(out->e_r[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->e_f[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->z_next[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 9; ++k) if (!isfinite(out->f_c[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->squeeze[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->margins[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->grasp_residual[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->pivot_ratio[k])) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
+  if (!hand_pen_finite(out->tau, 9) || !hand_pen_finite(out->u, 5) || !hand_pen_finite(out->u_dot, 5) || !hand_pen_finite(out->lambda, 1) || !hand_pen_finite(out->e_r, 5) || !hand_pen_finite(out->e_f, 1) || !hand_pen_finite(out->z_next, 1) || !hand_pen_finite(out->f_c, 9) || !hand_pen_finite(out->squeeze, 1) || !hand_pen_finite(out->margins, 3) || !hand_pen_finite(out->grasp_residual, 1) || !hand_pen_finite(out->pivot_ratio, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
   return HAND_PEN_STATUS_OK;
 }
 

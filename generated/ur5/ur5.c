@@ -6207,6 +6207,16 @@ CASADI_SYMBOL_EXPORT int ur5_regressor_work_bytes(casadi_int *sz_arg, casadi_int
 #error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
 #endif
 
+/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
+   two branch-free sums instead of one test and branch per entry. */
+static int ur5_finite(const casadi_real* x, int n) {
+  int k;
+  casadi_real s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
+  if (k < n) s0 += x[k] * 0;
+  return s0 + s1 == 0;
+}
+
 static void ur5_dynamics_zero(ur5_dynamics_out* out) {
   int k;
   for (k = 0; k < 36; ++k) out->M[k] = 0;
@@ -6218,11 +6228,9 @@ static void ur5_dynamics_zero(ur5_dynamics_out* out) {
 }
 
 int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dynamics_workspace* work) {
-  int k;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->M;
@@ -6232,12 +6240,7 @@ int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dyna
   work->res[4] = out->J;
   work->res[5] = out->Jdot_qd;
   if (ur5_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_dynamics_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->M[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->h[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->g[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 16; ++k) if (!isfinite(out->oMf[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->J[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Jdot_qd[k])) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->M, 36) || !ur5_finite(out->h, 6) || !ur5_finite(out->g, 6) || !ur5_finite(out->oMf, 16) || !ur5_finite(out->J, 36) || !ur5_finite(out->Jdot_qd, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 
@@ -6268,18 +6271,15 @@ static void ur5_inverse_dynamics_zero(ur5_inverse_dynamics_out* out) {
 }
 
 int ur5_inverse_dynamics_eval(const ur5_inverse_dynamics_in* in, ur5_inverse_dynamics_out* out, ur5_inverse_dynamics_workspace* work) {
-  int k;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qdd[k])) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6) || !ur5_finite(in->qdd, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->qdd;
   work->res[0] = out->tau;
   if (ur5_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->tau[k])) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->tau, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 
@@ -6311,18 +6311,15 @@ static void ur5_coriolis_zero(ur5_coriolis_out* out) {
 }
 
 int ur5_coriolis_eval(const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_coriolis_workspace* work) {
-  int k;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_coriolis_zero(out); return UR5_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->C;
   work->res[1] = out->Mdot;
   if (ur5_coriolis(work->arg, work->res, work->iw, work->w, 0)) { ur5_coriolis_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->C[k])) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->Mdot[k])) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->C, 36) || !ur5_finite(out->Mdot, 36)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 
@@ -6355,18 +6352,15 @@ static void ur5_euler_pose_zero(ur5_euler_pose_out* out) {
 }
 
 int ur5_euler_pose_eval(const ur5_euler_pose_in* in, ur5_euler_pose_out* out, ur5_euler_pose_workspace* work) {
-  int k;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_euler_pose_zero(out); return UR5_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6)) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->res[0] = out->X;
   work->res[1] = out->P;
   work->res[2] = out->J_A;
   if (ur5_euler_pose(work->arg, work->res, work->iw, work->w, 0)) { ur5_euler_pose_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->X[k])) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->P[k])) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->J_A[k])) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->X, 6) || !ur5_finite(out->P, 36) || !ur5_finite(out->J_A, 36)) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 
@@ -6397,18 +6391,15 @@ static void ur5_regressor_zero(ur5_regressor_out* out) {
 }
 
 int ur5_regressor_eval(const ur5_regressor_in* in, ur5_regressor_out* out, ur5_regressor_workspace* work) {
-  int k;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regressor_zero(out); return UR5_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qdd[k])) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6) || !ur5_finite(in->qdd, 6)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->qdd;
   work->res[0] = out->Y;
   if (ur5_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_regressor_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 360; ++k) if (!isfinite(out->Y[k])) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->Y, 360)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 

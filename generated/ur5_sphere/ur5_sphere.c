@@ -80,7 +80,7 @@ casadi_real casadi_fmax(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x>y ? x : y;
 #else
-  return fmax(x, y);
+  return (x > y || y != y) ? x : y; /* fmax: a NaN argument loses */
 #endif
 }
 
@@ -89,7 +89,7 @@ casadi_real casadi_fmin(casadi_real x, casadi_real y) {
 #if __STDC_VERSION__ < 199901L
   return x<y ? x : y;
 #else
-  return fmin(x, y);
+  return (x < y || y != y) ? x : y; /* fmin: a NaN argument loses */
 #endif
 }
 
@@ -8627,6 +8627,23 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_cole_control_work_bytes(casadi_int *sz_arg, 
 #error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
 #endif
 
+/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
+   two branch-free sums instead of one test and branch per entry. */
+static int ur5_sphere_finite(const casadi_real* x, int n) {
+  int k;
+  casadi_real s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
+  if (k < n) s0 += x[k] * 0;
+  return s0 + s1 == 0;
+}
+
+/* 1 if x[0..n) are all > 0 (NaN is not). */
+static int ur5_sphere_positive(const casadi_real* x, int n) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
 static void ur5_sphere_dynamics_zero(ur5_sphere_dynamics_out* out) {
   int k;
   for (k = 0; k < 36; ++k) out->M[k] = 0;
@@ -8638,11 +8655,9 @@ static void ur5_sphere_dynamics_zero(ur5_sphere_dynamics_out* out) {
 }
 
 int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynamics_out* out, ur5_sphere_dynamics_workspace* work) {
-  int k;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->M;
@@ -8652,12 +8667,7 @@ int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynami
   work->res[4] = out->J;
   work->res[5] = out->Jdot_qd;
   if (ur5_sphere_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->M[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->h[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->g[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 16; ++k) if (!isfinite(out->oMf[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 36; ++k) if (!isfinite(out->J[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Jdot_qd[k])) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->M, 36) || !ur5_sphere_finite(out->h, 6) || !ur5_sphere_finite(out->g, 6) || !ur5_sphere_finite(out->oMf, 16) || !ur5_sphere_finite(out->J, 36) || !ur5_sphere_finite(out->Jdot_qd, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -8691,11 +8701,9 @@ static void ur5_sphere_surface_zero(ur5_sphere_surface_out* out) {
 }
 
 int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_out* out, ur5_sphere_surface_workspace* work) {
-  int k;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->u[k])) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->u_dot[k])) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->u;
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
@@ -8703,10 +8711,7 @@ int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_
   work->res[2] = out->Jr_dot_ud;
   work->res[3] = out->B;
   if (ur5_sphere_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->phi[k])) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 18; ++k) if (!isfinite(out->J_r[k])) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->Jr_dot_ud[k])) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 18; ++k) if (!isfinite(out->B[k])) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->phi, 6) || !ur5_sphere_finite(out->J_r, 18) || !ur5_sphere_finite(out->Jr_dot_ud, 6) || !ur5_sphere_finite(out->B, 18)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -8740,11 +8745,9 @@ static void ur5_sphere_surface_coordinates_zero(ur5_sphere_surface_coordinates_o
 }
 
 int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in* in, ur5_sphere_surface_coordinates_out* out, ur5_sphere_surface_coordinates_workspace* work) {
-  int k;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->res[0] = out->u;
@@ -8752,10 +8755,7 @@ int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in*
   work->res[2] = out->X;
   work->res[3] = out->residual;
   if (ur5_sphere_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->u[k])) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->u_dot[k])) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->X[k])) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->residual[k])) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->u, 3) || !ur5_sphere_finite(out->u_dot, 3) || !ur5_sphere_finite(out->X, 6) || !ur5_sphere_finite(out->residual, 1)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -8789,14 +8789,9 @@ static void ur5_sphere_surface_dynamics_zero(ur5_sphere_surface_dynamics_out* ou
 }
 
 int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, ur5_sphere_surface_dynamics_out* out, ur5_sphere_surface_dynamics_workspace* work) {
-  int k;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->u[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->u_dot[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->tau[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6) || !ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3) || !ur5_sphere_finite(in->tau, 6)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u;
@@ -8807,10 +8802,7 @@ int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, u
   work->res[2] = out->u_ddot;
   work->res[3] = out->lambda;
   if (ur5_sphere_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  for (k = 0; k < 18; ++k) if (!isfinite(out->H[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->N_cal[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->u_ddot[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->lambda[k])) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->H, 18) || !ur5_sphere_finite(out->N_cal, 6) || !ur5_sphere_finite(out->u_ddot, 3) || !ur5_sphere_finite(out->lambda, 3)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -8849,25 +8841,13 @@ static void ur5_sphere_cole_control_zero(ur5_sphere_cole_control_out* out) {
 }
 
 int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_sphere_cole_control_out* out, ur5_sphere_cole_control_workspace* work) {
-  int k;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->q[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->qd[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->u_d[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->ud_d[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->udd_d[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->lambda_d[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 6; ++k) if (!isfinite(in->f_meas[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(in->z[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_p[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_v[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->k_f[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(in->dt[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_p[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_v[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->k_f[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
-  for (k = 0; k < 1; ++k) if (!(in->dt[k] > 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6) || !ur5_sphere_finite(in->u_d, 3) || !ur5_sphere_finite(in->ud_d, 3) || !ur5_sphere_finite(in->udd_d, 3) || !ur5_sphere_finite(in->lambda_d, 3) || !ur5_sphere_finite(in->f_meas, 6) || !ur5_sphere_finite(in->z, 3) || !ur5_sphere_finite(in->k_p, 1) || !ur5_sphere_finite(in->k_v, 1) || !ur5_sphere_finite(in->k_f, 1) || !ur5_sphere_finite(in->dt, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_positive(in->k_p, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  if (!ur5_sphere_positive(in->k_v, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  if (!ur5_sphere_positive(in->k_f, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
+  if (!ur5_sphere_positive(in->dt, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->qd;
   work->arg[2] = in->u_d;
@@ -8891,15 +8871,7 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
   work->res[8] = out->pivot_ratio;
   if (ur5_sphere_cole_control(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_SINGULAR; }
-  for (k = 0; k < 6; ++k) if (!isfinite(out->tau[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->u[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->u_dot[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->lambda[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->e_r[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->e_f[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 3; ++k) if (!isfinite(out->z_next[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->residual[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
-  for (k = 0; k < 1; ++k) if (!isfinite(out->pivot_ratio[k])) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->tau, 6) || !ur5_sphere_finite(out->u, 3) || !ur5_sphere_finite(out->u_dot, 3) || !ur5_sphere_finite(out->lambda, 3) || !ur5_sphere_finite(out->e_r, 3) || !ur5_sphere_finite(out->e_f, 3) || !ur5_sphere_finite(out->z_next, 3) || !ur5_sphere_finite(out->residual, 1) || !ur5_sphere_finite(out->pivot_ratio, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
