@@ -111,9 +111,18 @@ class GeneratedFunction:
         self._out = np.zeros(self._n_out, dtype=DOUBLE)
         self._args = (_ptr(self._in), _ptr(self._out), _ptr(self._work))
         # Views into the input struct, column-major for matrices (fast path of __call__).
-        self._input_names = {p.name for p in self.inputs}
         self._in_views = [(p, self._in[p.offset : p.offset + p.size].reshape(p.shape, order="F"))
                           for p in self.inputs]
+        # The output struct as a numpy record type: a call copies the struct once and returns
+        # views of the copy, one field per output (matrices declared with reversed shape and
+        # transposed, i.e. column-major views).
+        self._out_dtype = np.dtype({
+            "names": [p.name for p in self.outputs],
+            "formats": [(DOUBLE, p.shape[::-1]) for p in self.outputs],
+            "offsets": [8 * p.offset for p in self.outputs],
+            "itemsize": 8 * self._n_out,
+        })
+        self._matrix_outputs = [(p.name, len(p.shape) == 2) for p in self.outputs]
         codes = {label: code for code, label in status_codes.items()}
         self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
         self._invalid_input = codes.get("INVALID_INPUT", -6)
@@ -172,12 +181,14 @@ class GeneratedFunction:
         the C input struct; finiteness is checked by the C (status NONFINITE_INPUT), and only
         then does Python work out which input was at fault.
         """
-        if inputs.keys() != self._input_names:
+        if len(inputs) != len(self._in_views):
             self._check(inputs, batch=False)
         for port, view in self._in_views:
-            value = inputs[port.name]
-            if (not isinstance(value, np.ndarray) or value.shape != port.shape
-                    or value.dtype.kind not in "fiu"):
+            value = inputs.get(port.name)
+            if (type(value) is not np.ndarray or value.dtype is not DOUBLE
+                    or value.shape != port.shape):
+                if value is None:
+                    self._check(inputs, batch=False)
                 value = self._coerce(port, value, batch=False)
             view[...] = value
         status = self._eval(*self._args)
@@ -187,8 +198,9 @@ class GeneratedFunction:
             if status == self._invalid_input:
                 self._check_declared(inputs)
             self._raise_status(status)
-        out = self._out.copy()
-        return {p.name: p.from_flat(out[p.offset : p.offset + p.size]) for p in self.outputs}
+        record = np.ndarray((), self._out_dtype, self._out.copy())
+        return {name: record[name].T if matrix else record[name]
+                for name, matrix in self._matrix_outputs}
 
     def _check_declared(self, inputs: dict[str, object]) -> None:
         """InputError naming the first input that must be symmetric (or positive) and is not."""
