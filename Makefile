@@ -11,7 +11,7 @@ setup: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(PY) -m pip install --quiet --disable-pip-version-check -e '.[dev,bench]'
 	touch $@
 
 # Generate every task into generated/<name>/ (stale folders of removed tasks are deleted),
@@ -32,8 +32,10 @@ lint: $(STAMP)
 demo: $(STAMP)
 	$(PY) -m hybridgen demo --out demo
 
+# Times the generated C against Pinocchio's C++ (bench/run.py); writes bench/results.json and
+# bench/scaling.png and exits 1 if a target of docs/performance.md is missed.
 bench: $(STAMP)
-	@echo "make bench: the C timing harness lands with the performance issue (issue 5)"; exit 2
+	$(PY) bench/run.py
 
 clean:
-	rm -rf $(VENV) generated.tmp demo examples/embed/build
+	rm -rf $(VENV) generated.tmp demo examples/embed/build bench/build

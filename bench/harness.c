@@ -1,0 +1,65 @@
+/* Times every generated function of one task (make bench; bench/run.py writes the inputs).
+ *
+ * Built per task with -include <build>/<task>/table.h, which includes the task's header and
+ * defines FUNCTIONS as X(<task>_<fn>, "<fn>") entries. For each function: the pool of inputs
+ * <pool dir>/<fn>.in (records laid out as the _in struct), a warm-up, then reps x calls timed
+ * calls of the typed entry point <task>_<fn>_eval cycling through the pool, one clock read
+ * pair per call, allocations counted while timing. Prints one JSON object per line.
+ *
+ * usage: harness POOL_DIR CALLS REPS
+ */
+#include "timing.h"
+
+#define WARMUP 20000L
+
+#define X(F, NAME)                                                                         \
+  static void bench_##F(const char* dir, long calls, int reps, long long overhead) {       \
+    char path[4096];                                                                       \
+    double* pool = NULL;                                                                   \
+    static F##_out out;                                                                    \
+    static F##_workspace work;                                                             \
+    const F##_in* in;                                                                      \
+    long n, records, k, bad = 0, allocs;                                                   \
+    long long* samples;                                                                    \
+    int r;                                                                                 \
+    snprintf(path, sizeof path, "%s/%s.in", dir, NAME);                                    \
+    n = bench_read_doubles(path, &pool);                                                   \
+    records = (long)(n * (long)sizeof(double) / (long)sizeof(F##_in));                     \
+    if (records < 1) { fprintf(stderr, "harness: no inputs in %s\n", path); exit(2); }     \
+    in = (const F##_in*)pool;                                                              \
+    samples = (long long*)__libc_malloc(sizeof(long long) * (size_t)(calls * reps));       \
+    for (k = 0; k < WARMUP; ++k) F##_eval(&in[k % records], &out, &work);                  \
+    bench_allocs = 0;                                                                      \
+    bench_count_allocs = 1;                                                                \
+    for (r = 0; r < reps; ++r)                                                             \
+      for (k = 0; k < calls; ++k) {                                                        \
+        long long t0 = bench_now_ns();                                                     \
+        int status = F##_eval(&in[k % records], &out, &work);                              \
+        samples[r * calls + k] = bench_now_ns() - t0 - overhead;                           \
+        bad += status != 0;                                                                \
+      }                                                                                    \
+    bench_count_allocs = 0;                                                                \
+    allocs = bench_allocs;                                                                 \
+    bench_print_stats(stdout, NAME, bench_summarise(samples, calls, reps), allocs, bad);   \
+    printf("\n");                                                                          \
+    fflush(stdout);                                                                        \
+    __libc_free(samples);                                                                  \
+    __libc_free(pool);                                                                     \
+  }
+FUNCTIONS
+#undef X
+
+int main(int argc, char** argv) {
+  long calls;
+  int reps;
+  long long overhead;
+  if (argc != 4) { fprintf(stderr, "usage: %s POOL_DIR CALLS REPS\n", argv[0]); return 2; }
+  calls = atol(argv[2]);
+  reps = atoi(argv[3]);
+  if (calls < 1 || reps < 1) { fprintf(stderr, "harness: CALLS and REPS must be >= 1\n"); return 2; }
+  printf("{\"pinned\": %d, \"timer_overhead_ns\": %lld}\n", bench_pin(), overhead = bench_timer_overhead());
+#define X(F, NAME) bench_##F(argv[1], calls, reps, overhead);
+  FUNCTIONS
+#undef X
+  return 0;
+}

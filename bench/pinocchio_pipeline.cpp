@@ -1,0 +1,235 @@
+// The Pinocchio side of make bench: the quantities of the generated `dynamics` and
+// `decoupled_control` computed with the pin wheel's own headers and library, the
+// allocation-free way (preallocated Data, fixed- or bounded-size Eigen objects, in-place
+// Cholesky solves), timed like bench/harness.c times the generated code.
+//
+// usage: pinocchio_pipeline MODEL.bin FRAME_ID RANK DYN.in DEC.in CALLS REPS OUT_DIR
+//   MODEL.bin  the task's pinocchio::Model (Model::saveToBinary, written by bench/run.py)
+//   RANK       contact rank r of decoupled_control (0: no such function, DEC.in ignored)
+//   *.in       input pools laid out as the generated _in structs (doubles, column-major)
+//   OUT_DIR    receives dynamics.out and decoupled_control.out: the outputs for each pool
+//              record, laid out as the generated _out structs, for bench/run.py to compare.
+#include <pinocchio/algorithm/cholesky.hpp>
+#include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/frames.hpp>
+#include <pinocchio/algorithm/jacobian.hpp>
+#include <pinocchio/algorithm/joint-configuration.hpp>
+#include <pinocchio/algorithm/rnea.hpp>
+#include <pinocchio/multibody.hpp>
+#include <pinocchio/serialization.hpp>
+
+#include <string>
+#include <vector>
+
+#include "timing.h"
+
+using Matrix6 = Eigen::Matrix<double, 6, 6>;
+using Vector6 = Eigen::Matrix<double, 6, 1>;
+using Matrix6x = Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, 6>;  // at most 6 columns
+using MatrixSmall = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, 6, 6>;
+using Map = Eigen::Map<const Eigen::MatrixXd>;
+
+namespace {
+
+// dynamics(q, qd) -> M, h, g, oMf, J, Jdot_qd: crba, nonLinearEffects,
+// computeGeneralizedGravity, computeJointJacobiansTimeVariation (J and dJ in one pass),
+// updateFramePlacement, getFrameJacobian / getFrameJacobianTimeVariation (LOCAL_WORLD_ALIGNED).
+struct Dynamics {
+  const pinocchio::Model& model;
+  pinocchio::Data& data;
+  pinocchio::FrameIndex frame;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J, dJ;
+  Vector6 Jdot_qd;
+
+  Dynamics(const pinocchio::Model& m, pinocchio::Data& d, pinocchio::FrameIndex f)
+      : model(m), data(d), frame(f), J(6, m.nv), dJ(6, m.nv) {
+    J.setZero();
+    dJ.setZero();
+  }
+
+  template <typename Q, typename V>
+  void run(const Q& q, const V& v) {
+    pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
+    pinocchio::nonLinearEffects(model, data, q, v);
+    pinocchio::computeGeneralizedGravity(model, data, q);
+    pinocchio::computeJointJacobiansTimeVariation(model, data, q, v);
+    pinocchio::updateFramePlacement(model, data, frame);
+    pinocchio::getFrameJacobian(model, data, frame, pinocchio::LOCAL_WORLD_ALIGNED, J);
+    pinocchio::getFrameJacobianTimeVariation(model, data, frame, pinocchio::LOCAL_WORLD_ALIGNED,
+                                             dJ);
+    Jdot_qd.noalias() = dJ * v;
+  }
+
+  void write(std::vector<double>& out) const {
+    const int n = model.nv;
+    for (int j = 0; j < n; ++j)  // crba fills the upper triangle
+      for (int i = 0; i < n; ++i) out.push_back(i <= j ? data.M(i, j) : data.M(j, i));
+    for (int i = 0; i < n; ++i) out.push_back(data.nle[i]);
+    for (int i = 0; i < n; ++i) out.push_back(data.g[i]);
+    const Eigen::Matrix4d H = data.oMf[frame].toHomogeneousMatrix();
+    for (int k = 0; k < 16; ++k) out.push_back(H.data()[k]);
+    for (int k = 0; k < 6 * n; ++k) out.push_back(J.data()[k]);
+    for (int k = 0; k < 6; ++k) out.push_back(Jdot_qd[k]);
+  }
+};
+
+// decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0)
+// -> tau, f, theta_dot_comm, f_ccomm (paper 000, Eqs. (21), (24), (25)), as
+// derive/schemes/general_contact.py defines them: M, h, J, Jdot_qd as in Dynamics (without
+// g), Pinocchio's sparse Cholesky of M for M^-1 J^T, M^-1 h and M^-1 tau_0, Eigen LLT for
+// Lambda_inv = J M^-1 J^T, N^T B N and T^T A T.
+struct Decoupled {
+  Dynamics dyn;
+  int r;
+  Eigen::MatrixXd MinvJt;
+  Eigen::VectorXd Minv_h, Minv_tau0, tau;
+  Matrix6 Lambda_inv;
+  Eigen::LLT<Matrix6> llt_lambda;
+  Matrix6x BN, AT;
+  Eigen::LLT<MatrixSmall> llt_n, llt_t;
+  Vector6 bias, theta_dot_comm, f_ccomm, accel, f;
+
+  Decoupled(const pinocchio::Model& m, pinocchio::Data& d, pinocchio::FrameIndex fr, int rank)
+      : dyn(m, d, fr), r(rank), MinvJt(m.nv, 6), Minv_h(m.nv), Minv_tau0(m.nv), tau(m.nv),
+        BN(6, rank), AT(6, 6 - rank), llt_n(rank), llt_t(6 - rank) {}
+
+  void run(const double* x) {
+    const pinocchio::Model& model = dyn.model;
+    pinocchio::Data& data = dyn.data;
+    const int nq = model.nq, nv = model.nv;
+    Eigen::Map<const Eigen::VectorXd> q(x, nq), qd(x + nq, nv);
+    const double* p = x + nq + nv;
+    Eigen::Map<const Matrix6x> N(p, 6, r), T(p + 6 * r, 6, 6 - r);
+    p += 36;
+    Eigen::Map<const Vector6> Tdot_beta(p), b_e(p + 42);
+    Eigen::Map<const Matrix6> Phi_e(p + 6), A(p + 48), B(p + 84);
+    Eigen::Map<const Vector6> theta_dot_u(p + 120), f_cu(p + 126);
+    Eigen::Map<const Eigen::VectorXd> tau_0(p + 132, nv);
+
+    pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
+    pinocchio::nonLinearEffects(model, data, q, qd);
+    pinocchio::computeJointJacobiansTimeVariation(model, data, q, qd);
+    pinocchio::updateFramePlacement(model, data, dyn.frame);
+    pinocchio::getFrameJacobian(model, data, dyn.frame, pinocchio::LOCAL_WORLD_ALIGNED, dyn.J);
+    pinocchio::getFrameJacobianTimeVariation(model, data, dyn.frame,
+                                             pinocchio::LOCAL_WORLD_ALIGNED, dyn.dJ);
+    dyn.Jdot_qd.noalias() = dyn.dJ * qd;
+    pinocchio::cholesky::decompose(model, data);
+    MinvJt = dyn.J.transpose();
+    pinocchio::cholesky::solve(model, data, MinvJt);
+    Lambda_inv.noalias() = dyn.J * MinvJt;
+    llt_lambda.compute(Lambda_inv);
+    Minv_h = data.nle;
+    pinocchio::cholesky::solve(model, data, Minv_h);
+    bias.noalias() = dyn.J * Minv_h;
+    bias -= dyn.Jdot_qd;
+
+    BN.noalias() = B * N;  // (24): Omega_m(B) theta_dot_u
+    llt_n.compute(N.transpose() * BN);
+    theta_dot_comm = theta_dot_u;
+    theta_dot_comm.noalias() -= BN * llt_n.solve(N.transpose() * theta_dot_u);
+    AT.noalias() = A * T;  // (25): Omega_f(A) f_cu
+    llt_t.compute(T.transpose() * AT);
+    f_ccomm = f_cu;
+    f_ccomm.noalias() -= AT * llt_t.solve(T.transpose() * f_cu);
+
+    accel = theta_dot_comm + Tdot_beta + b_e + bias;  // (21)
+    accel.noalias() += Phi_e * f_ccomm;
+    f = llt_lambda.solve(accel) + f_ccomm;
+    Minv_tau0 = tau_0;  // null-space torque (1 - J^T Jbar^T) tau_0
+    pinocchio::cholesky::solve(model, data, Minv_tau0);
+    tau = tau_0;
+    tau.noalias() += dyn.J.transpose() * (f - llt_lambda.solve(dyn.J * Minv_tau0));
+  }
+
+  void write(std::vector<double>& out) const {
+    for (int i = 0; i < dyn.model.nv; ++i) out.push_back(tau[i]);
+    for (int i = 0; i < 6; ++i) out.push_back(f[i]);
+    for (int i = 0; i < 6; ++i) out.push_back(theta_dot_comm[i]);
+    for (int i = 0; i < 6; ++i) out.push_back(f_ccomm[i]);
+  }
+};
+
+void save(const std::string& path, const std::vector<double>& values) {
+  FILE* f = std::fopen(path.c_str(), "wb");
+  if (!f || std::fwrite(values.data(), sizeof(double), values.size(), f) != values.size()) {
+    std::fprintf(stderr, "pinocchio_pipeline: cannot write %s\n", path.c_str());
+    std::exit(2);
+  }
+  std::fclose(f);
+}
+
+template <typename Run>
+void time_calls(const char* name, long records, long calls, int reps, long long overhead,
+                Run run) {
+  for (long k = 0; k < 20000; ++k) run(k % records);
+  long long* samples = static_cast<long long*>(__libc_malloc(sizeof(long long) * calls * reps));
+  bench_allocs = 0;
+  bench_count_allocs = 1;
+  for (int r = 0; r < reps; ++r)
+    for (long k = 0; k < calls; ++k) {
+      const long long t0 = bench_now_ns();
+      run(k % records);
+      samples[r * calls + k] = bench_now_ns() - t0 - overhead;
+    }
+  bench_count_allocs = 0;
+  const long allocs = bench_allocs;
+  bench_print_stats(stdout, name, bench_summarise(samples, calls, reps), allocs, 0);
+  std::printf("\n");
+  std::fflush(stdout);
+  __libc_free(samples);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 9) {
+    std::fprintf(stderr, "usage: %s MODEL.bin FRAME_ID RANK DYN.in DEC.in CALLS REPS OUT_DIR\n",
+                 argv[0]);
+    return 2;
+  }
+  pinocchio::Model model;
+  model.loadFromBinary(argv[1]);
+  pinocchio::Data data(model);
+  const auto frame = static_cast<pinocchio::FrameIndex>(std::atol(argv[2]));
+  const int rank = std::atoi(argv[3]);
+  const long calls = std::atol(argv[6]);
+  const int reps = std::atoi(argv[7]);
+  const std::string out_dir = argv[8];
+  const int nq = model.nq, nv = model.nv;
+  const long long overhead = bench_timer_overhead();
+  std::printf("{\"pinned\": %d, \"timer_overhead_ns\": %lld}\n", bench_pin(), overhead);
+
+  double* dyn_pool = nullptr;
+  const long dyn_records = bench_read_doubles(argv[4], &dyn_pool) / (nq + nv);
+  if (dyn_records < 1) { std::fprintf(stderr, "no inputs in %s\n", argv[4]); return 2; }
+  Dynamics dyn(model, data, frame);
+  std::vector<double> out;
+  for (long k = 0; k < dyn_records; ++k) {
+    const double* x = dyn_pool + k * (nq + nv);
+    dyn.run(Eigen::Map<const Eigen::VectorXd>(x, nq), Eigen::Map<const Eigen::VectorXd>(x + nq, nv));
+    dyn.write(out);
+  }
+  save(out_dir + "/dynamics.out", out);
+  time_calls("dynamics", dyn_records, calls, reps, overhead, [&](long k) {
+    const double* x = dyn_pool + k * (nq + nv);
+    dyn.run(Eigen::Map<const Eigen::VectorXd>(x, nq), Eigen::Map<const Eigen::VectorXd>(x + nq, nv));
+  });
+
+  if (rank > 0) {
+    const long width = nq + nv + 36 + 6 * 4 + 36 * 3 + nv;
+    double* dec_pool = nullptr;
+    const long dec_records = bench_read_doubles(argv[5], &dec_pool) / width;
+    if (dec_records < 1) { std::fprintf(stderr, "no inputs in %s\n", argv[5]); return 2; }
+    Decoupled dec(model, data, frame, rank);
+    out.clear();
+    for (long k = 0; k < dec_records; ++k) {
+      dec.run(dec_pool + k * width);
+      dec.write(out);
+    }
+    save(out_dir + "/decoupled_control.out", out);
+    time_calls("decoupled_control", dec_records, calls, reps, overhead,
+               [&](long k) { dec.run(dec_pool + k * width); });
+  }
+  return 0;
+}

@@ -1,0 +1,485 @@
+"""`make bench`: the generated C against Pinocchio's C++, in one run, on this machine.
+
+1. For every task folder in generated/: a pool of random inputs per function (seeded; q from
+   pinocchio.randomConfiguration, SPD matrices where a port must be symmetric, positive values
+   where it must be positive, each draw kept only if the generated function returns OK), then
+   bench/harness.c times every function's typed entry point <task>_<fn>_eval.
+2. For every task with `dynamics` (and `decoupled_control`): bench/pinocchio_pipeline.cpp,
+   built against the pin wheel's headers and library, computes the same quantities on the same
+   pools; its outputs are compared with the generated ones before any time is reported.
+3. The Python runtime: per-call cost above the C, and `.batch` throughput.
+4. Codegen wall time per task (`python -m hybridgen codegen`, one process each).
+5. Scaling: operations and codegen time of `dynamics` for serial chains of 2 to 30 DoF.
+
+Writes bench/results.json and bench/scaling.png, prints a table and the targets of issue 5;
+exits 1 if a target is missed. `--quick` (used by tests/test_bench.py) runs few calls on the
+tasks named by `--tasks` and skips the targets, codegen timing and scaling.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from hybridgen.derive.codegen import CodegenContext, sx_operation_count
+from hybridgen.derive.models import build_robot
+from hybridgen.derive.robot import PORTS as ROBOT_PORTS
+from hybridgen.derive.robot import dynamics_function
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
+from hybridgen.runtime.build import CFLAGS, compiler
+from hybridgen.runtime.module import GeneratedFunction, InputError, StatusError
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCH = ROOT / "bench"
+POOL_SIZE = 256
+SEED = 5
+# Issue 5 targets (this machine class, default flags).
+TARGETS = {
+    "decoupled_control_ns": 1000.0, "decoupled_control_ratio": 5.0,
+    "dynamics_ns": 700.0, "dynamics_ratio": 4.0,
+    "p99_over_median": 1.5, "python_overhead_ns": 2000.0, "batch_per_s": 1e6,
+    "codegen_s": 15.0, "scaling_exponent": 2.0,
+}
+HEADLINE = {"dynamics": "panda", "decoupled_control": "panda_rod"}
+CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
+
+
+# --- inputs ------------------------------------------------------------------------------------
+
+def _spd(rng: np.random.Generator, n: int) -> np.ndarray:
+    X = rng.standard_normal((n, n))
+    return X @ X.T / n + np.eye(n)
+
+
+def draw_inputs(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generator
+                ) -> dict[str, np.ndarray]:
+    """One random input set for ``fn`` (see the module docstring)."""
+    values = {}
+    for port in fn.inputs:
+        if port.name == "q":
+            value = pin.randomConfiguration(model, -np.pi * np.ones(model.nq),
+                                            np.pi * np.ones(model.nq))
+        elif port.symmetric:
+            value = _spd(rng, port.shape[0])
+        elif port.positive:
+            value = rng.uniform(0.5, 2.0, port.shape)
+        else:
+            value = rng.standard_normal(port.shape)
+        values[port.name] = np.asarray(value, dtype=float).reshape(port.shape)
+    return values
+
+
+def input_pool(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generator,
+               size: int) -> tuple[list[dict[str, np.ndarray]], int]:
+    """``size`` input sets for which ``fn`` returns OK (draws that fail are redrawn, up to
+    20 x size draws; then failing draws fill the pool) and the number of failed draws."""
+    pool, failed = [], []
+    for _ in range(20 * size):
+        values = draw_inputs(fn, model, rng)
+        try:
+            fn(**values)
+        except (StatusError, InputError):
+            failed.append(values)
+            continue
+        pool.append(values)
+        if len(pool) == size:
+            break
+    return (pool + failed)[:size], len(failed)
+
+
+def write_pool(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], path: Path) -> None:
+    """Records laid out as the C ``_in`` struct (ports in order, column-major)."""
+    flat = np.concatenate([np.concatenate([p.to_flat(values[p.name]) for p in fn.inputs])
+                           for values in pool])
+    flat.astype(np.float64).tofile(path)
+
+
+def stacked(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], count: int
+            ) -> dict[str, np.ndarray]:
+    """``count`` inputs cycling through the pool, stacked for ``.batch``."""
+    reps = -(-count // len(pool))
+    return {p.name: np.tile(np.stack([v[p.name] for v in pool]), (reps,) + (1,) * len(p.shape))
+            [:count] for p in fn.inputs}
+
+
+# --- building and running ------------------------------------------------------------------------
+
+def _run_json(cmd: list[str]) -> list[dict[str, object]]:
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
+    return [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
+
+
+def build_harness(task: str, functions: list[str], build: Path) -> Path:
+    folder = ROOT / "generated" / task
+    table = build / "table.h"
+    entries = " ".join(f'X({task}_{fn}, "{fn}")' for fn in functions)
+    table.write_text(f'#include "{task}.h"\n#define FUNCTIONS {entries}\n')
+    exe = build / "harness"
+    flags = [f for f in CFLAGS if f not in ("-fPIC", "-shared")]
+    cmd = [compiler(), *flags, "-D_GNU_SOURCE", f"-I{folder}", f"-I{BENCH}", "-include",
+           str(table), str(BENCH / "harness.c"), str(folder / f"{task}.c"), "-o", str(exe),
+           "-lm"]
+    subprocess.run(cmd, check=True)
+    obj = build / f"{task}.o"
+    subprocess.run([compiler(), *flags, "-c", str(folder / f"{task}.c"), "-o", str(obj)],
+                   check=True)
+    undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True,
+                               check=True).stdout.split()
+    heap = sorted(set(undefined) & {"malloc", "calloc", "realloc", "free", "aligned_alloc"})
+    if heap:
+        raise RuntimeError(f"generated/{task}/{task}.c references {heap}")
+    return exe
+
+
+def cmeel_prefix() -> Path:
+    """The pin wheel's install prefix (site-packages/cmeel.prefix, above pinocchio's module)."""
+    for parent in Path(pin.__file__).resolve().parents:
+        if parent.name == "cmeel.prefix":
+            return parent
+    raise RuntimeError(f"pinocchio at {pin.__file__} is not the pin wheel (no cmeel.prefix)")
+
+
+def build_pinocchio(build: Path) -> Path:
+    """bench/pinocchio_pipeline.cpp against the wheel's headers and library (cached by the
+    source's hash; about a minute to compile). Boost MPL limits as Pinocchio's CMake sets
+    them; -O2 and no -march=native (Eigen's alignment ABI must match the wheel's)."""
+    prefix = cmeel_prefix()
+    eigen = prefix / "include" / "eigen3"
+    if not (eigen / "Eigen").is_dir():
+        raise RuntimeError(f"no Eigen headers in {eigen}: install the cmeel-eigen wheel "
+                           "(pip install -e '.[bench]')")
+    source = BENCH / "pinocchio_pipeline.cpp"
+    digest = hashlib.sha256(source.read_bytes() + (BENCH / "timing.h").read_bytes())
+    exe = build / f"pinocchio_pipeline-{digest.hexdigest()[:12]}"
+    if exe.is_file():
+        return exe
+    defines = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
+               "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
+               "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "-DNDEBUG"]
+    cmd = ["g++", "-O2", "-std=c++17", *defines, f"-I{prefix / 'include'}", f"-I{eigen}",
+           f"-I{BENCH}", str(source), "-o", str(exe), f"-L{prefix / 'lib'}",
+           "-lpinocchio_default", "-lboost_serialization", f"-Wl,-rpath,{prefix / 'lib'}"]
+    print("building the Pinocchio pipeline (about a minute) ...", flush=True)
+    subprocess.run(cmd, check=True)
+    return exe
+
+
+# --- the parts of the run ------------------------------------------------------------------------
+
+def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe: Path | None,
+               rng: np.random.Generator) -> dict[str, object]:
+    folder = ROOT / "generated" / task_name
+    manifest = json.loads((folder / "manifest.json").read_text())
+    task = load_task(ROOT / "tasks" / manifest["task"]["file"])
+    module = load(folder)
+    out = build / task_name
+    out.mkdir(parents=True, exist_ok=True)
+    functions = list(manifest["functions"])
+    pools, redrawn = {}, {}
+    for name in functions:
+        pools[name], redrawn[name] = input_pool(module[name], task.robot.model, rng, POOL_SIZE)
+        write_pool(module[name], pools[name], out / f"{name}.in")
+    harness = build_harness(task_name, functions, out)
+    lines = _run_json([str(harness), str(out), str(calls), str(reps)])
+    header, stats = lines[0], {str(s["name"]): s for s in lines[1:]}
+    result: dict[str, object] = {"task": task_name, "harness": header, "functions": {}}
+    for name in functions:
+        entry = {"sx_operations": manifest["functions"][name]["sx_operations"],
+                 "c": stats[name], "failed_draws": redrawn[name]}
+        result["functions"][name] = entry  # type: ignore[index]
+    if pinocchio_exe is not None and "dynamics" in functions:
+        result["pinocchio"] = bench_pinocchio(task, module, pools, out, pinocchio_exe, calls,
+                                              reps)
+        for name, pstats in result["pinocchio"]["timing"].items():  # type: ignore[index]
+            entry = result["functions"][name]  # type: ignore[index]
+            entry["pinocchio"] = pstats
+            entry["ratio"] = pstats["median_ns"] / max(entry["c"]["median_ns"], 1e-9)
+    return result
+
+
+def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps: int
+                    ) -> dict[str, object]:
+    """Run the C++ pipeline on the same pools; check its outputs against the generated C."""
+    model_file = out / "model.bin"
+    task.robot.model.saveToBinary(str(model_file))
+    has_dec = "decoupled_control" in pools
+    rank = task.contact.rank if has_dec else 0
+    lines = _run_json([str(exe), str(model_file), str(task.robot.frame_id), str(rank),
+                       str(out / "dynamics.in"), str(out / "decoupled_control.in"),
+                       str(calls), str(reps), str(out)])
+    timing = {str(s["name"]): s for s in lines[1:]}
+    agreement = {}
+    compared = {"dynamics": ["M", "h", "g", "oMf", "J", "Jdot_qd"],
+                "decoupled_control": ["tau", "f", "theta_dot_comm", "f_ccomm"]}
+    for name, ports in compared.items():
+        if name not in pools:
+            continue
+        fn = module[name]
+        gen = fn.batch(**stacked(fn, pools[name], len(pools[name])))
+        ref = np.fromfile(out / f"{name}.out").reshape(len(pools[name]), -1)
+        offset, worst = 0, 0.0
+        for port in fn.outputs:
+            if port.name not in ports:
+                continue
+            ours = port.to_flat(gen[port.name])
+            theirs = ref[:, offset:offset + port.size]
+            scale = np.maximum(1.0, np.abs(theirs))
+            worst = max(worst, float(np.max(np.abs(ours - theirs) / scale)))
+            offset += port.size
+        agreement[name] = worst
+        if worst > 1e-8:
+            raise RuntimeError(f"{task.name}.{name}: Pinocchio and the generated code disagree "
+                               f"by {worst:.2e}: the pipelines do not compute the same thing")
+    return {"timing": timing, "max_relative_difference": agreement, "harness": lines[0]}
+
+
+def python_overhead(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], c_ns: float,
+                    calls: int = 20000) -> dict[str, float]:
+    """Median wall time of one ``fn(**inputs)`` call (perf_counter_ns overhead removed) and
+    the excess over the C median."""
+    clock = time.perf_counter_ns
+    gaps = np.array([-(clock() - clock()) for _ in range(10001)])
+    timer = float(np.median(gaps))
+    best = np.inf
+    for _ in range(3):
+        samples = np.empty(calls)
+        for k in range(calls):
+            values = pool[k % len(pool)]
+            t0 = clock()
+            fn(**values)
+            samples[k] = clock() - t0
+        best = min(best, float(np.median(samples)) - timer)
+    return {"call_ns": best, "c_ns": c_ns, "overhead_ns": best - c_ns}
+
+
+def batch_throughput(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]],
+                     count: int) -> dict[str, float]:
+    """Evaluations per second of ``fn.batch`` on ``count`` stacked inputs (best of 3, after a
+    warm-up batch), input validation and output reshaping included."""
+    inputs = stacked(fn, pool, count)
+    fn.batch(**inputs)
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        fn.batch(**inputs)
+        best = min(best, time.perf_counter() - t0)
+    return {"count": count, "evals_per_s": count / best}
+
+
+def codegen_times(tasks: list[str]) -> dict[str, float]:
+    """Wall time of ``python -m hybridgen codegen tasks/<task>.toml`` per task, process start
+    and imports included; the output must equal the committed folder."""
+    times = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for task in tasks:
+            manifest = json.loads((ROOT / "generated" / task / "manifest.json").read_text())
+            toml = ROOT / "tasks" / manifest["task"]["file"]
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "hybridgen", "codegen", str(toml), "--out", tmp],
+                           check=True, capture_output=True, cwd=ROOT)
+            times[task] = time.perf_counter() - t0
+            for f in (ROOT / "generated" / task).iterdir():
+                if f.read_bytes() != (Path(tmp) / task / f.name).read_bytes():
+                    raise RuntimeError(f"codegen of {task} differs from generated/{task}/{f.name}")
+    return times
+
+
+def serial_chain(n: int, rng: np.random.Generator) -> pin.Model:
+    """An n-DoF serial chain: revolute joints about z, y, x in turn, links of 0.1-0.3 m along
+    a random direction, random physical inertias; frame "tip" at the last link's end."""
+    model = pin.Model()
+    parent = 0
+    axes = [pin.JointModelRZ, pin.JointModelRY, pin.JointModelRX]
+    for i in range(n):
+        offset = rng.uniform(0.1, 0.3) * rng.standard_normal(3) / np.sqrt(3)
+        placement = pin.SE3(np.eye(3), offset) if i else pin.SE3.Identity()
+        parent = model.addJoint(parent, axes[i % 3](), placement, f"joint{i + 1}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    model.addFrame(pin.Frame("tip", parent, pin.SE3(np.eye(3), np.array([0.0, 0.0, 0.1])),
+                             pin.FrameType.OP_FRAME))
+    return model
+
+
+def scaling(dofs: tuple[int, ...]) -> dict[str, object]:
+    """Operations and codegen time (derivation + C emission) of `dynamics` per chain length;
+    the exponent is the least-squares slope of log(operations) over log(n) for n >= 10."""
+    rng = np.random.default_rng(SEED)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in dofs:
+            robot = build_robot(serial_chain(n, rng), "tip", source_digest=f"chain{n}")
+            t0 = time.perf_counter()
+            fn = dynamics_function(robot)
+            ctx = CodegenContext(f"chain{n}", f"chain{n}", {})
+            ctx.add(fn, ROBOT_PORTS, "hybridgen.derive.robot")
+            ctx.finalize(Path(tmp) / f"chain{n}")
+            rows.append({"dof": n, "sx_operations": sx_operation_count(fn),
+                         "codegen_s": time.perf_counter() - t0})
+    tail = [r for r in rows if r["dof"] >= 10]
+    slope = float(np.polyfit(np.log([r["dof"] for r in tail]),
+                             np.log([r["sx_operations"] for r in tail]), 1)[0])
+    return {"chains": rows, "exponent": slope}
+
+
+def plot_scaling(data: dict[str, object], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = data["chains"]
+    n = np.array([r["dof"] for r in rows], dtype=float)  # type: ignore[index]
+    ops = np.array([r["sx_operations"] for r in rows], dtype=float)  # type: ignore[index]
+    secs = np.array([r["codegen_s"] for r in rows], dtype=float)  # type: ignore[index]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    a.loglog(n, ops, "o-", label="dynamics (M, h, g, oMf, J, J'qd)")
+    a.loglog(n, ops[-1] * (n / n[-1]) ** 2, "k--", lw=0.8, label="n$^2$ reference")
+    a.set(xlabel="degrees of freedom n", ylabel="SX operations",
+          title=f"operations, slope {data['exponent']:.2f} for n >= 10")
+    a.legend()
+    b.plot(n, secs, "o-")
+    b.set(xlabel="degrees of freedom n", ylabel="seconds", title="derivation + C emission")
+    for ax in (a, b):
+        ax.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+# --- report --------------------------------------------------------------------------------------
+
+def machine() -> dict[str, object]:
+    cpu = platform.processor()
+    try:
+        cpu = re.findall(r"model name\s*:\s*(.*)", Path("/proc/cpuinfo").read_text())[0]
+    except (OSError, IndexError):
+        pass
+    cc = subprocess.run([compiler(), "--version"], capture_output=True, text=True).stdout
+    return {"cpu": cpu, "cores": os.cpu_count(), "compiler": cc.splitlines()[0],
+            "cflags": " ".join(f for f in CFLAGS if f not in ("-fPIC", "-shared")),
+            "python": platform.python_version(), "pin": pin.__version__}
+
+
+def table(results: list[dict[str, object]]) -> str:
+    head = (f"{'task':16s} {'function':26s} {'ops':>6s} {'C med':>8s} {'C p99':>8s} "
+            f"{'Pin med':>8s} {'ratio':>6s} {'allocs':>6s}")
+    lines = [head, "-" * len(head)]
+    for res in results:
+        for name, e in res["functions"].items():  # type: ignore[union-attr]
+            c = e["c"]
+            pmed = f"{e['pinocchio']['median_ns']:8.0f}" if "pinocchio" in e else f"{'':8s}"
+            ratio = f"{e['ratio']:6.2f}" if "ratio" in e else f"{'':6s}"
+            lines.append(f"{res['task']:16s} {name:26s} {e['sx_operations']:6d} "
+                         f"{c['median_ns']:8.0f} {c['p99_ns']:8.0f} {pmed} {ratio} "
+                         f"{c['allocations']:6d}")
+    return "\n".join(lines) + "\n(ns per call; ratio = Pinocchio / generated)"
+
+
+def targets(results: list[dict[str, object]], python: dict[str, object],
+            codegen: dict[str, float], scale: dict[str, object]) -> list[dict[str, object]]:
+    by = {(r["task"], n): e for r in results for n, e in r["functions"].items()}  # type: ignore
+    checks = []
+
+    def check(name: str, value: float, limit: float, at_most: bool) -> None:
+        ok = value <= limit if at_most else value >= limit
+        checks.append({"target": name, "value": value, "limit": limit,
+                       "kind": "<=" if at_most else ">=", "pass": bool(ok)})
+
+    dec, dyn = by[("panda_rod", "decoupled_control")], by[("panda", "dynamics")]
+    check("panda_rod decoupled_control, C median [ns]", dec["c"]["median_ns"],
+          TARGETS["decoupled_control_ns"], True)
+    check("panda_rod decoupled_control, Pinocchio / C", dec["ratio"],
+          TARGETS["decoupled_control_ratio"], False)
+    check("panda dynamics, C median [ns]", dyn["c"]["median_ns"], TARGETS["dynamics_ns"], True)
+    check("panda dynamics, Pinocchio / C", dyn["ratio"], TARGETS["dynamics_ratio"], False)
+    for label, e in (("panda_rod decoupled_control", dec), ("panda dynamics", dyn)):
+        check(f"{label}, p99 / median over {e['c']['calls']} calls",
+              e["c"]["p99_ns"] / e["c"]["median_ns"], TARGETS["p99_over_median"], True)
+    check("heap allocations in timed calls (all functions)",
+          float(sum(e["c"]["allocations"] for e in by.values())), 0.0, True)
+    check("Python call above C, panda dynamics [ns]",
+          python["single"]["panda.dynamics"]["overhead_ns"],  # type: ignore[index]
+          TARGETS["python_overhead_ns"], True)
+    check("Python .batch, panda dynamics [evals/s]",
+          python["batch"]["evals_per_s"], TARGETS["batch_per_s"], False)  # type: ignore[index]
+    check("codegen panda_rod [s]", codegen["panda_rod"], TARGETS["codegen_s"], True)
+    check("dynamics operations ~ n^k, k", float(scale["exponent"]),  # type: ignore[arg-type]
+          TARGETS["scaling_exponent"], True)
+    return checks
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--tasks", nargs="*", help="task folders below generated/ (default all)")
+    parser.add_argument("--calls", type=int, default=200_000, help="timed calls per repetition")
+    parser.add_argument("--reps", type=int, default=5, help="repetitions")
+    parser.add_argument("--quick", action="store_true", help="smoke run: 2000 calls x 2, "
+                        "no targets, codegen timing or scaling")
+    parser.add_argument("--out", default=str(BENCH), help="where results.json goes")
+    args = parser.parse_args(argv)
+    if args.quick:
+        args.calls, args.reps = 2000, 2
+    tasks = args.tasks or sorted(p.name for p in (ROOT / "generated").iterdir() if p.is_dir())
+    out = Path(args.out)
+    build = out / "build"
+    build.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(SEED)
+    pinocchio_exe = build_pinocchio(build)
+    results = []
+    for task in tasks:
+        print(f"timing {task} ...", flush=True)
+        results.append(bench_task(task, build, args.calls, args.reps, pinocchio_exe, rng))
+    report: dict[str, object] = {"machine": machine(), "calls_per_rep": args.calls,
+                                 "reps": args.reps, "tasks": results}
+    python: dict[str, object] = {"single": {}}
+    for res in results:
+        module = load(ROOT / "generated" / str(res["task"]))
+        for name in ("dynamics", "decoupled_control"):
+            if name in res["functions"]:  # type: ignore[operator]
+                pool = input_pool(module[name], load_task(
+                    ROOT / "tasks" / f"{res['task']}.toml").robot.model, rng, 64)[0]
+                c_ns = res["functions"][name]["c"]["median_ns"]  # type: ignore[index]
+                python["single"][f"{res['task']}.{name}"] = python_overhead(  # type: ignore
+                    module[name], pool, c_ns, 2000 if args.quick else 20000)
+        if res["task"] == tasks[0] or res["task"] == "panda":
+            pool = input_pool(module["dynamics"], load_task(
+                ROOT / "tasks" / f"{res['task']}.toml").robot.model, rng, 64)[0]
+            python["batch"] = {"task": res["task"], **batch_throughput(
+                module["dynamics"], pool, 10_000 if args.quick else 100_000)}
+    report["python"] = python
+    print(table(results))
+    print(json.dumps(python, indent=1))
+    status = 0
+    if not args.quick:
+        report["codegen_s"] = codegen = codegen_times(tasks)
+        print("codegen [s]:", json.dumps({k: round(v, 2) for k, v in codegen.items()}))
+        report["scaling"] = scale = scaling(CHAIN_DOFS)
+        plot_scaling(scale, out / "scaling.png")
+        report["targets"] = checks = targets(results, python, codegen, scale)
+        for c in checks:
+            print(f"{'PASS' if c['pass'] else 'FAIL'}  {c['target']}: {c['value']:.4g} "
+                  f"({c['kind']} {c['limit']:g})")
+        status = 0 if all(c["pass"] for c in checks) else 1
+    (out / "results.json").write_text(json.dumps(report, indent=1) + "\n")
+    shutil.rmtree(build / "tmp", ignore_errors=True)
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())
