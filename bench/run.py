@@ -352,6 +352,8 @@ def plot_scaling(data: dict[str, object], path: Path) -> None:
     a.loglog(n, ops[-1] * (n / n[-1]) ** 2, "k--", lw=0.8, label="n$^2$ reference")
     a.set(xlabel="degrees of freedom n", ylabel="SX operations",
           title=f"operations, slope {data['exponent']:.2f} for n >= 10")
+    a.minorticks_off()
+    a.set_xticks(n, [str(int(v)) for v in n])
     a.legend()
     b.plot(n, secs, "o-")
     b.set(xlabel="degrees of freedom n", ylabel="seconds", title="derivation + C emission")

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import fastcall
 from .build import build
 
 DOUBLE = np.dtype(np.float64)
@@ -123,6 +124,12 @@ class GeneratedFunction:
             "itemsize": 8 * self._n_out,
         })
         self._matrix_outputs = [(p.name, len(p.shape) == 2) for p in self.outputs]
+        compiled = fastcall.extension()
+        self._fast = None if compiled is None else compiled.Caller(
+            ctypes.cast(self._eval, ctypes.c_void_p).value, *self._args,
+            tuple((p.name, p.shape, p.offset) for p in self.inputs),
+            tuple((p.name, p.shape, p.offset) for p in self.outputs),
+            (lib, self._in, self._out, self._work))
         codes = {label: code for code, label in status_codes.items()}
         self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
         self._invalid_input = codes.get("INVALID_INPUT", -6)
@@ -177,10 +184,17 @@ class GeneratedFunction:
     def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
         """Evaluate once; returns {output name: array shaped as in the manifest}.
 
-        Fast path: numpy inputs of the right shape and a real dtype are copied straight into
-        the C input struct; finiteness is checked by the C (status NONFINITE_INPUT), and only
-        then does Python work out which input was at fault.
+        Fast path (``runtime.fastcall``, in C; else the same steps here): float64 numpy
+        inputs of the manifest's shapes are copied straight into the C input struct;
+        finiteness is checked by the C (status NONFINITE_INPUT), and only then does Python
+        work out which input was at fault. Anything else goes through ``_coerce``.
         """
+        if self._fast is not None:
+            result = self._fast(inputs)
+            if type(result) is dict:
+                return result
+            if result is not None:
+                self._raise_for(result, inputs)
         if len(inputs) != len(self._in_views):
             self._check(inputs, batch=False)
         for port, view in self._in_views:
@@ -193,14 +207,19 @@ class GeneratedFunction:
             view[...] = value
         status = self._eval(*self._args)
         if status < 0:
-            if status == self._nonfinite_input:
-                self._check(inputs, batch=False)
-            if status == self._invalid_input:
-                self._check_declared(inputs)
-            self._raise_status(status)
+            self._raise_for(status, inputs)
         record = np.ndarray((), self._out_dtype, self._out.copy())
         return {name: record[name].T if matrix else record[name]
                 for name, matrix in self._matrix_outputs}
+
+    def _raise_for(self, status: int, inputs: dict[str, object]) -> None:
+        """InputError naming the input behind a NONFINITE_INPUT or INVALID_INPUT status, else
+        StatusError."""
+        if status == self._nonfinite_input:
+            self._check(inputs, batch=False)
+        if status == self._invalid_input:
+            self._check_declared(inputs)
+        self._raise_status(status)
 
     def _check_declared(self, inputs: dict[str, object]) -> None:
         """InputError naming the first input that must be symmetric (or positive) and is not."""

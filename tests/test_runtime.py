@@ -88,6 +88,32 @@ def test_outputs_are_copies(modules):
     assert np.array_equal(first, kept)
 
 
+def test_compiled_call_path_is_used_and_equals_the_python_path(modules, monkeypatch):
+    """runtime/_fastcall.c and the Python steps it replaces give identical outputs, also for
+    strided and transposed (non-contiguous) inputs and for matrix inputs."""
+    from hybridgen.runtime import fastcall
+
+    assert fastcall.extension() is not None, "the compiled call path did not build"
+    rng = np.random.default_rng(3)
+    cases = [(modules["panda"]["dynamics"], {"q": rng.standard_normal((7, 2))[:, 0],
+                                             "qd": rng.standard_normal(14)[::2]})]
+    rod = load(ROOT / "generated" / "panda_rod")["projections"]
+    A, B = rng.standard_normal((2, 6, 6))
+    cases.append((rod, {"N": rng.standard_normal((2, 6)).T, "T": rng.standard_normal((6, 4)),
+                        "A": A @ A.T + np.eye(6), "B": np.asfortranarray(B @ B.T + np.eye(6))}))
+    for fn, inputs in cases:
+        assert fn._fast is not None
+        fast = fn(**inputs)
+        monkeypatch.setattr(fn, "_fast", None)
+        slow = fn(**inputs)
+        monkeypatch.undo()
+        assert fast.keys() == slow.keys()
+        for name in fast:
+            assert fast[name].shape == slow[name].shape and fast[name].flags.f_contiguous
+            assert np.array_equal(fast[name], slow[name]), name
+
+
+@pytest.mark.parametrize("compiled", [True, False])
 @pytest.mark.parametrize(
     ("inputs", "message"),
     [
@@ -100,9 +126,12 @@ def test_outputs_are_copies(modules):
         ({"q": np.zeros(7), "qd": np.r_[np.zeros(6), np.inf]}, "'qd' is not finite at index [6]"),
     ],
 )
-def test_bad_inputs_raise_naming_the_input(modules, inputs, message):
+def test_bad_inputs_raise_naming_the_input(modules, inputs, message, compiled, monkeypatch):
+    fn = modules["panda"]["dynamics"]
+    if not compiled:
+        monkeypatch.setattr(fn, "_fast", None)
     with pytest.raises(InputError) as err:
-        modules["panda"]["dynamics"](**inputs)
+        fn(**inputs)
     assert message in str(err.value)
 
 

@@ -1,0 +1,69 @@
+"""The compiled single-call path of ``GeneratedFunction`` (runtime/_fastcall.c).
+
+ctypes and numpy's Python layer cost 0.1-0.3 us per step, about 3 us per call of a function
+with a few ports; this small CPython extension does the same steps (look up each keyword,
+check dtype and shape, copy into the ``_in`` struct, call ``<task>_<fn>_eval``, build the
+output arrays) in C. It is compiled once per Python and numpy version into the build cache
+(``runtime.build.cache_dir``) with the Python and numpy headers. Where it cannot be built
+(no Python headers), ``extension()`` returns None and the Python path does the same work.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import subprocess
+import sys
+import sysconfig
+import tempfile
+import warnings
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+
+import numpy as np
+
+from .build import cache_dir, compiler
+
+SOURCE = Path(__file__).with_name("_fastcall.c")
+MODULE = "hybridgen_fastcall"
+
+
+def _build() -> Path:
+    includes = [sysconfig.get_paths()["include"], np.get_include()]
+    cmd_flags = ["-std=c99", "-O2", "-fPIC", "-shared", *(f"-I{i}" for i in includes)]
+    digest = hashlib.sha256(SOURCE.read_bytes())
+    digest.update(" ".join([compiler(), *cmd_flags, sys.version, np.__version__]).encode())
+    suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
+    target = cache_dir() / f"fastcall-{digest.hexdigest()[:24]}" / f"{MODULE}{suffix}"
+    if target.is_file():
+        return target
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        tmp_lib = Path(tmp) / target.name
+        proc = subprocess.run([compiler(), *cmd_flags, str(SOURCE), "-o", str(tmp_lib)],
+                              capture_output=True, text=True, check=False)
+        if proc.returncode != 0:
+            raise RuntimeError(proc.stderr)
+        os.replace(tmp_lib, target)
+    return target
+
+
+@cache
+def extension() -> ModuleType | None:
+    """The compiled module (built on first use), or None where it cannot be built or
+    ``HYBRIDGEN_PURE_PYTHON`` is set."""
+    if os.environ.get("HYBRIDGEN_PURE_PYTHON"):
+        return None
+    try:
+        path = _build()
+        spec = importlib.util.spec_from_file_location(MODULE, path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    except (RuntimeError, OSError, ImportError) as exc:
+        warnings.warn(f"hybridgen: the compiled call path is unavailable, using Python "
+                      f"(about 3 us more per call): {exc}", RuntimeWarning, stacklevel=2)
+        return None
+    return module
