@@ -26,7 +26,7 @@ test: $(STAMP)
 	$(PY) -m pytest tests
 
 lint: $(STAMP)
-	$(PY) -m ruff check derive runtime tests
+	$(PY) -m ruff check derive runtime tests bench
 	$(PY) -m mypy
 
 demo: $(STAMP)

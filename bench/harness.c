@@ -4,13 +4,12 @@
  * defines FUNCTIONS as X(<task>_<fn>, "<fn>") entries. For each function: the pool of inputs
  * <pool dir>/<fn>.in (records laid out as the _in struct), a warm-up, then reps x calls timed
  * calls of the typed entry point <task>_<fn>_eval cycling through the pool, one clock read
- * pair per call, allocations counted while timing. Prints one JSON object per line.
+ * pair per call, allocations counted while timing. Prints one JSON object per line: median
+ * and p99 of each repetition and of the middle repetition (timing.h).
  *
  * usage: harness POOL_DIR CALLS REPS
  */
 #include "timing.h"
-
-#define WARMUP 20000L
 
 #define X(F, NAME)                                                                         \
   static void bench_##F(const char* dir, long calls, int reps, long long overhead) {       \
@@ -28,7 +27,11 @@
     if (records < 1) { fprintf(stderr, "harness: no inputs in %s\n", path); exit(2); }     \
     in = (const F##_in*)pool;                                                              \
     samples = (long long*)__libc_malloc(sizeof(long long) * (size_t)(calls * reps));       \
-    for (k = 0; k < WARMUP; ++k) F##_eval(&in[k % records], &out, &work);                  \
+    {                                                                                      \
+      long long start = bench_now_ns();                                                    \
+      for (k = 0; k < BENCH_WARMUP_CALLS || bench_now_ns() - start < BENCH_WARMUP_NS; ++k) \
+        F##_eval(&in[k % records], &out, &work);                                           \
+    }                                                                                      \
     bench_allocs = 0;                                                                      \
     bench_count_allocs = 1;                                                                \
     for (r = 0; r < reps; ++r)                                                             \
@@ -56,7 +59,7 @@ int main(int argc, char** argv) {
   if (argc != 4) { fprintf(stderr, "usage: %s POOL_DIR CALLS REPS\n", argv[0]); return 2; }
   calls = atol(argv[2]);
   reps = atoi(argv[3]);
-  if (calls < 1 || reps < 1) { fprintf(stderr, "harness: CALLS and REPS must be >= 1\n"); return 2; }
+  if (calls < 1 || reps < 1 || reps > BENCH_MAX_REPS) { fprintf(stderr, "harness: need CALLS >= 1 and 1 <= REPS <= %d\n", BENCH_MAX_REPS); return 2; }
   printf("{\"pinned\": %d, \"timer_overhead_ns\": %lld}\n", bench_pin(), overhead = bench_timer_overhead());
 #define X(F, NAME) bench_##F(argv[1], calls, reps, overhead);
   FUNCTIONS

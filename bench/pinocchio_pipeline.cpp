@@ -162,7 +162,9 @@ void save(const std::string& path, const std::vector<double>& values) {
 template <typename Run>
 void time_calls(const char* name, long records, long calls, int reps, long long overhead,
                 Run run) {
-  for (long k = 0; k < 20000; ++k) run(k % records);
+  const long long start = bench_now_ns();
+  for (long k = 0; k < BENCH_WARMUP_CALLS || bench_now_ns() - start < BENCH_WARMUP_NS; ++k)
+    run(k % records);
   long long* samples = static_cast<long long*>(__libc_malloc(sizeof(long long) * calls * reps));
   bench_allocs = 0;
   bench_count_allocs = 1;
@@ -196,6 +198,10 @@ int main(int argc, char** argv) {
   const long calls = std::atol(argv[6]);
   const int reps = std::atoi(argv[7]);
   const std::string out_dir = argv[8];
+  if (calls < 1 || reps < 1 || reps > BENCH_MAX_REPS) {
+    std::fprintf(stderr, "need CALLS >= 1 and 1 <= REPS <= %d\n", BENCH_MAX_REPS);
+    return 2;
+  }
   const int nq = model.nq, nv = model.nv;
   const long long overhead = bench_timer_overhead();
   std::printf("{\"pinned\": %d, \"timer_overhead_ns\": %lld}\n", bench_pin(), overhead);

@@ -30,6 +30,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -118,7 +119,7 @@ def stacked(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], count: int
 
 # --- building and running ------------------------------------------------------------------------
 
-def _run_json(cmd: list[str]) -> list[dict[str, object]]:
+def _run_json(cmd: list[str]) -> list[dict[str, Any]]:
     proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
@@ -172,9 +173,10 @@ def build_pinocchio(build: Path) -> Path:
     defines = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
                "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
                "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "-DNDEBUG"]
-    cmd = ["g++", "-O2", "-std=c++17", *defines, f"-I{prefix / 'include'}", f"-I{eigen}",
-           f"-I{BENCH}", str(source), "-o", str(exe), f"-L{prefix / 'lib'}",
-           "-lpinocchio_default", "-lboost_serialization", f"-Wl,-rpath,{prefix / 'lib'}"]
+    cmd = ["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations", *defines,
+           f"-I{prefix / 'include'}", f"-I{eigen}", f"-I{BENCH}", str(source), "-o", str(exe),
+           f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
+           f"-Wl,-rpath,{prefix / 'lib'}"]
     print("building the Pinocchio pipeline (about a minute) ...", flush=True)
     subprocess.run(cmd, check=True)
     return exe
@@ -183,7 +185,7 @@ def build_pinocchio(build: Path) -> Path:
 # --- the parts of the run ------------------------------------------------------------------------
 
 def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe: Path | None,
-               rng: np.random.Generator) -> dict[str, object]:
+               rng: np.random.Generator) -> dict[str, Any]:
     folder = ROOT / "generated" / task_name
     manifest = json.loads((folder / "manifest.json").read_text())
     task = load_task(ROOT / "tasks" / manifest["task"]["file"])
@@ -198,23 +200,23 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
     harness = build_harness(task_name, functions, out)
     lines = _run_json([str(harness), str(out), str(calls), str(reps)])
     header, stats = lines[0], {str(s["name"]): s for s in lines[1:]}
-    result: dict[str, object] = {"task": task_name, "harness": header, "functions": {}}
+    result: dict[str, Any] = {"task": task_name, "harness": header, "functions": {}}
     for name in functions:
         entry = {"sx_operations": manifest["functions"][name]["sx_operations"],
                  "c": stats[name], "failed_draws": redrawn[name]}
-        result["functions"][name] = entry  # type: ignore[index]
+        result["functions"][name] = entry
     if pinocchio_exe is not None and "dynamics" in functions:
         result["pinocchio"] = bench_pinocchio(task, module, pools, out, pinocchio_exe, calls,
                                               reps)
-        for name, pstats in result["pinocchio"]["timing"].items():  # type: ignore[index]
-            entry = result["functions"][name]  # type: ignore[index]
+        for name, pstats in result["pinocchio"]["timing"].items():
+            entry = result["functions"][name]
             entry["pinocchio"] = pstats
             entry["ratio"] = pstats["median_ns"] / max(entry["c"]["median_ns"], 1e-9)
     return result
 
 
 def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps: int
-                    ) -> dict[str, object]:
+                    ) -> dict[str, Any]:
     """Run the C++ pipeline on the same pools; check its outputs against the generated C."""
     model_file = out / "model.bin"
     task.robot.model.saveToBinary(str(model_file))
@@ -316,7 +318,7 @@ def serial_chain(n: int, rng: np.random.Generator) -> pin.Model:
     return model
 
 
-def scaling(dofs: tuple[int, ...]) -> dict[str, object]:
+def scaling(dofs: tuple[int, ...]) -> dict[str, Any]:
     """Operations and codegen time (derivation + C emission) of `dynamics` per chain length;
     the exponent is the least-squares slope of log(operations) over log(n) for n >= 10."""
     rng = np.random.default_rng(SEED)
@@ -337,16 +339,16 @@ def scaling(dofs: tuple[int, ...]) -> dict[str, object]:
     return {"chains": rows, "exponent": slope}
 
 
-def plot_scaling(data: dict[str, object], path: Path) -> None:
+def plot_scaling(data: dict[str, Any], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     rows = data["chains"]
-    n = np.array([r["dof"] for r in rows], dtype=float)  # type: ignore[index]
-    ops = np.array([r["sx_operations"] for r in rows], dtype=float)  # type: ignore[index]
-    secs = np.array([r["codegen_s"] for r in rows], dtype=float)  # type: ignore[index]
+    n = np.array([r["dof"] for r in rows], dtype=float)
+    ops = np.array([r["sx_operations"] for r in rows], dtype=float)
+    secs = np.array([r["codegen_s"] for r in rows], dtype=float)
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     a.loglog(n, ops, "o-", label="dynamics (M, h, g, oMf, J, J'qd)")
     a.loglog(n, ops[-1] * (n / n[-1]) ** 2, "k--", lw=0.8, label="n$^2$ reference")
@@ -366,7 +368,7 @@ def plot_scaling(data: dict[str, object], path: Path) -> None:
 
 # --- report --------------------------------------------------------------------------------------
 
-def machine() -> dict[str, object]:
+def machine() -> dict[str, Any]:
     cpu = platform.processor()
     try:
         cpu = re.findall(r"model name\s*:\s*(.*)", Path("/proc/cpuinfo").read_text())[0]
@@ -378,12 +380,12 @@ def machine() -> dict[str, object]:
             "python": platform.python_version(), "pin": pin.__version__}
 
 
-def table(results: list[dict[str, object]]) -> str:
+def table(results: list[dict[str, Any]]) -> str:
     head = (f"{'task':16s} {'function':26s} {'ops':>6s} {'C med':>8s} {'C p99':>8s} "
             f"{'Pin med':>8s} {'ratio':>6s} {'allocs':>6s}")
     lines = [head, "-" * len(head)]
     for res in results:
-        for name, e in res["functions"].items():  # type: ignore[union-attr]
+        for name, e in res["functions"].items():
             c = e["c"]
             pmed = f"{e['pinocchio']['median_ns']:8.0f}" if "pinocchio" in e else f"{'':8s}"
             ratio = f"{e['ratio']:6.2f}" if "ratio" in e else f"{'':6s}"
@@ -393,8 +395,8 @@ def table(results: list[dict[str, object]]) -> str:
     return "\n".join(lines) + "\n(ns per call; ratio = Pinocchio / generated)"
 
 
-def targets(results: list[dict[str, object]], python: dict[str, object],
-            codegen: dict[str, float], scale: dict[str, object]) -> list[dict[str, object]]:
+def targets(results: list[dict[str, Any]], python: dict[str, Any],
+            codegen: dict[str, float], scale: dict[str, Any]) -> list[dict[str, Any]]:
     by = {(r["task"], n): e for r in results for n, e in r["functions"].items()}  # type: ignore
     checks = []
 
@@ -411,17 +413,17 @@ def targets(results: list[dict[str, object]], python: dict[str, object],
     check("panda dynamics, C median [ns]", dyn["c"]["median_ns"], TARGETS["dynamics_ns"], True)
     check("panda dynamics, Pinocchio / C", dyn["ratio"], TARGETS["dynamics_ratio"], False)
     for label, e in (("panda_rod decoupled_control", dec), ("panda dynamics", dyn)):
-        check(f"{label}, p99 / median over {e['c']['calls']} calls",
+        check(f"{label}, p99 / median over {e['c']['calls_per_rep']} calls",
               e["c"]["p99_ns"] / e["c"]["median_ns"], TARGETS["p99_over_median"], True)
     check("heap allocations in timed calls (all functions)",
           float(sum(e["c"]["allocations"] for e in by.values())), 0.0, True)
     check("Python call above C, panda dynamics [ns]",
-          python["single"]["panda.dynamics"]["overhead_ns"],  # type: ignore[index]
+          python["single"]["panda.dynamics"]["overhead_ns"],
           TARGETS["python_overhead_ns"], True)
     check("Python .batch, panda dynamics [evals/s]",
-          python["batch"]["evals_per_s"], TARGETS["batch_per_s"], False)  # type: ignore[index]
+          python["batch"]["evals_per_s"], TARGETS["batch_per_s"], False)
     check("codegen panda_rod [s]", codegen["panda_rod"], TARGETS["codegen_s"], True)
-    check("dynamics operations ~ n^k, k", float(scale["exponent"]),  # type: ignore[arg-type]
+    check("dynamics operations ~ n^k, k", float(scale["exponent"]),
           TARGETS["scaling_exponent"], True)
     return checks
 
@@ -429,8 +431,10 @@ def targets(results: list[dict[str, object]], python: dict[str, object],
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--tasks", nargs="*", help="task folders below generated/ (default all)")
-    parser.add_argument("--calls", type=int, default=200_000, help="timed calls per repetition")
-    parser.add_argument("--reps", type=int, default=5, help="repetitions")
+    parser.add_argument("--calls", type=int, default=1_000_000,
+                        help="timed calls per repetition")
+    parser.add_argument("--reps", type=int, default=3, help="repetitions (the middle one's "
+                        "median and p99 are reported)")
     parser.add_argument("--quick", action="store_true", help="smoke run: 2000 calls x 2, "
                         "no targets, codegen timing or scaling")
     parser.add_argument("--out", default=str(BENCH), help="where results.json goes")
@@ -447,16 +451,16 @@ def main(argv: list[str] | None = None) -> int:
     for task in tasks:
         print(f"timing {task} ...", flush=True)
         results.append(bench_task(task, build, args.calls, args.reps, pinocchio_exe, rng))
-    report: dict[str, object] = {"machine": machine(), "calls_per_rep": args.calls,
+    report: dict[str, Any] = {"machine": machine(), "calls_per_rep": args.calls,
                                  "reps": args.reps, "tasks": results}
-    python: dict[str, object] = {"single": {}}
+    python: dict[str, Any] = {"single": {}}
     for res in results:
         module = load(ROOT / "generated" / str(res["task"]))
         for name in ("dynamics", "decoupled_control"):
-            if name in res["functions"]:  # type: ignore[operator]
+            if name in res["functions"]:
                 pool = input_pool(module[name], load_task(
                     ROOT / "tasks" / f"{res['task']}.toml").robot.model, rng, 64)[0]
-                c_ns = res["functions"][name]["c"]["median_ns"]  # type: ignore[index]
+                c_ns = res["functions"][name]["c"]["median_ns"]
                 python["single"][f"{res['task']}.{name}"] = python_overhead(  # type: ignore
                     module[name], pool, c_ns, 2000 if args.quick else 20000)
         if res["task"] == tasks[0] or res["task"] == "panda":

@@ -39,6 +39,11 @@ static inline long long bench_now_ns(void) {
   return (long long)t.tv_sec * 1000000000LL + t.tv_nsec;
 }
 
+/* Warm-up length before each timed function: at least this long and WARMUP_CALLS calls, so
+ * that the core has left its idle state (the first 10 ms of calls ran up to 2x slower). */
+#define BENCH_WARMUP_NS 300000000LL
+#define BENCH_WARMUP_CALLS 20000L
+
 /* Pin the process to the last CPU (0 on failure or where sched_setaffinity is missing). */
 static int bench_pin(void) {
 #ifdef CPU_SET
@@ -67,41 +72,60 @@ static long long bench_timer_overhead(void) {
   return s[K / 2];
 }
 
+enum { BENCH_MAX_REPS = 16 };
+
 typedef struct {
-  double median_ns, p99_ns, mean_ns, min_rep_median_ns, max_rep_median_ns;
+  double median_ns, p99_ns, mean_ns;
+  double rep_median_ns[BENCH_MAX_REPS], rep_p99_ns[BENCH_MAX_REPS];
+  int reps;
   long calls;
 } bench_stats;
 
-/* Statistics of reps x calls samples (ns, timer overhead already removed); sorts each rep. */
+static int bench_cmp_double(const void* a, const void* b) {
+  double x = *(const double*)a, y = *(const double*)b;
+  return (x > y) - (x < y);
+}
+
+/* Statistics of reps x calls samples (ns, timer overhead already removed): median and p99 of
+ * each repetition, and the middle repetition's of each (robust to one repetition that a
+ * neighbour on the shared machine slowed down); sorts each repetition's samples. */
 static bench_stats bench_summarise(long long* samples, long calls, int reps) {
   bench_stats st;
-  long n = calls * reps, k;
+  double medians[BENCH_MAX_REPS], p99s[BENCH_MAX_REPS], sum = 0;
+  long k;
   int r;
-  double sum = 0;
-  st.min_rep_median_ns = 1e300;
-  st.max_rep_median_ns = 0;
+  memset(&st, 0, sizeof st);
+  st.reps = reps;
+  st.calls = calls * reps;
+  for (k = 0; k < calls * reps; ++k) sum += (double)samples[k];
+  st.mean_ns = sum / (double)(calls * reps);
   for (r = 0; r < reps; ++r) {
-    double m;
-    qsort(samples + r * calls, (size_t)calls, sizeof samples[0], bench_cmp);
-    m = (double)samples[r * calls + calls / 2];
-    if (m < st.min_rep_median_ns) st.min_rep_median_ns = m;
-    if (m > st.max_rep_median_ns) st.max_rep_median_ns = m;
+    long long* s = samples + r * calls;
+    qsort(s, (size_t)calls, sizeof s[0], bench_cmp);
+    medians[r] = st.rep_median_ns[r] = (double)s[calls / 2];
+    p99s[r] = st.rep_p99_ns[r] = (double)s[(long)(0.99 * (double)(calls - 1))];
   }
-  for (k = 0; k < n; ++k) sum += (double)samples[k];
-  qsort(samples, (size_t)n, sizeof samples[0], bench_cmp);
-  st.median_ns = (double)samples[n / 2];
-  st.p99_ns = (double)samples[(long)(0.99 * (double)(n - 1))];
-  st.mean_ns = sum / (double)n;
-  st.calls = n;
+  qsort(medians, (size_t)reps, sizeof medians[0], bench_cmp_double);
+  qsort(p99s, (size_t)reps, sizeof p99s[0], bench_cmp_double);
+  st.median_ns = medians[reps / 2];
+  st.p99_ns = p99s[reps / 2];
   return st;
+}
+
+static void bench_print_list(FILE* f, const char* key, const double* x, int n) {
+  int k;
+  fprintf(f, ", \"%s\": [", key);
+  for (k = 0; k < n; ++k) fprintf(f, "%s%.1f", k ? ", " : "", x[k]);
+  fprintf(f, "]");
 }
 
 static void bench_print_stats(FILE* f, const char* name, bench_stats st, long allocs, long bad) {
   fprintf(f, "{\"name\": \"%s\", \"median_ns\": %.1f, \"p99_ns\": %.1f, \"mean_ns\": %.1f, "
-          "\"min_rep_median_ns\": %.1f, \"max_rep_median_ns\": %.1f, \"calls\": %ld, "
-          "\"allocations\": %ld, \"status_not_ok\": %ld}",
-          name, st.median_ns, st.p99_ns, st.mean_ns, st.min_rep_median_ns, st.max_rep_median_ns,
-          st.calls, allocs, bad);
+          "\"calls_per_rep\": %ld, \"calls\": %ld, \"allocations\": %ld, \"status_not_ok\": %ld",
+          name, st.median_ns, st.p99_ns, st.mean_ns, st.calls / st.reps, st.calls, allocs, bad);
+  bench_print_list(f, "rep_median_ns", st.rep_median_ns, st.reps);
+  bench_print_list(f, "rep_p99_ns", st.rep_p99_ns, st.reps);
+  fprintf(f, "}");
 }
 
 /* Read a whole binary file of doubles; returns the count (0 on error). */

@@ -1,14 +1,16 @@
-/* hybridgen.runtime fast call path (see runtime/fastcall.py): one generated function's
- * single call, keyword arguments to output dict, without ctypes and numpy's Python layer.
+/* hybridgen.runtime fast call path (see runtime/fastcall.py): the base class of
+ * GeneratedFunction, whose tp_call turns keyword arguments into the output dict without
+ * ctypes and numpy's Python layer.
  *
- * Caller(eval, in, out, work, inputs, outputs, owner) wraps the typed entry point
- * int eval(const in*, out*, work*) and the buffers laid out as its _in/_out structs;
- * inputs/outputs are tuples of (name, shape, offset in doubles). caller(dict) then
- *   - returns None if the dict is not exactly a set of float64 numpy arrays of the manifest's
- *     shapes (the Python path then validates and raises the error that names the input),
- *   - copies them into the _in struct (column-major, any strides), calls eval,
- *   - returns the status (an int < 0) on error, else {name: new column-major array}.
- * owner is kept alive as long as the caller (it owns the buffers and the library).
+ * FastCall._bind_fast(eval, in, out, work, inputs, outputs) stores the typed entry point
+ * int eval(const in*, out*, work*), the buffers laid out as its _in/_out structs (owned by
+ * the Python object) and the ports as tuples of (name, shape, offset in doubles). A call
+ * fn(**inputs) then
+ *   - copies exactly the manifest's float64 numpy arrays into the _in struct (column-major,
+ *     any strides), calls eval and returns {name: new column-major array}, or
+ *   - for anything else (positional arguments, other types, shapes or names, a negative
+ *     status) calls fn._call(**inputs), the Python path, which validates, evaluates again
+ *     and raises the error that names the input.
  * Hand-written because ctypes and numpy's Python API cost 0.1-0.3 us per step, about 3 us a
  * call (docs/performance.md). */
 #define PY_SSIZE_T_CLEAN
@@ -34,16 +36,14 @@ typedef struct {
   double* out;
   void* work;
   Py_ssize_t n_in, n_out;
-  Port* ports; /* n_in inputs, then n_out outputs */
-  PyObject* owner;
-} Caller;
+  Port* ports; /* n_in inputs, then n_out outputs; NULL until _bind_fast */
+} FastCall;
 
-static void Caller_dealloc(Caller* self) {
+static void FastCall_dealloc(FastCall* self) {
   Py_ssize_t k;
   if (self->ports)
     for (k = 0; k < self->n_in + self->n_out; ++k) Py_XDECREF(self->ports[k].name);
   PyMem_Free(self->ports);
-  Py_XDECREF(self->owner);
   Py_TYPE(self)->tp_free((PyObject*)self);
 }
 
@@ -61,7 +61,13 @@ static int copy_in(const Port* p, PyObject* value, double* dst) {
     if (PyArray_DIMS(a)[i] != p->dims[i]) return 0;
   data = PyArray_BYTES(a);
   strides = PyArray_STRIDES(a);
-  if (p->ndim == 1) {
+  if (PyArray_IS_F_CONTIGUOUS(a)) { /* vectors, column-major matrices: the _in layout */
+    memcpy(dst, data, (size_t)p->size * sizeof(double));
+  } else if (p->ndim == 2 && PyArray_IS_C_CONTIGUOUS(a) && PyArray_ISALIGNED(a)) {
+    const double* src = (const double*)data; /* numpy's default row-major: transpose */
+    for (j = 0; j < p->dims[1]; ++j)
+      for (i = 0; i < p->dims[0]; ++i) dst[i + p->dims[0] * j] = src[i * p->dims[1] + j];
+  } else if (p->ndim == 1) {
     for (i = 0; i < p->dims[0]; ++i) memcpy(&dst[i], data + i * strides[0], sizeof(double));
   } else {
     for (j = 0; j < p->dims[1]; ++j)
@@ -71,27 +77,19 @@ static int copy_in(const Port* p, PyObject* value, double* dst) {
   return 1;
 }
 
-static PyObject* Caller_call(Caller* self, PyObject* args, PyObject* kwargs) {
-  PyObject *inputs, *result;
+/* The output dict, or NULL with no exception set where the Python path must take over. */
+static PyObject* fast_call(FastCall* self, PyObject* args, PyObject* kwargs) {
+  PyObject* result;
   Py_ssize_t k;
-  int status;
-  if (kwargs || PyTuple_GET_SIZE(args) != 1 || !PyDict_Check(PyTuple_GET_ITEM(args, 0))) {
-    PyErr_SetString(PyExc_TypeError, "Caller takes one dict");
+  if (!self->ports || PyTuple_GET_SIZE(args) != 0 || !kwargs ||
+      PyDict_GET_SIZE(kwargs) != self->n_in)
     return NULL;
-  }
-  inputs = PyTuple_GET_ITEM(args, 0);
-  if (PyDict_GET_SIZE(inputs) != self->n_in) Py_RETURN_NONE;
   for (k = 0; k < self->n_in; ++k) {
     const Port* p = &self->ports[k];
-    PyObject* value = PyDict_GetItemWithError(inputs, p->name);
-    if (!value) {
-      if (PyErr_Occurred()) return NULL;
-      Py_RETURN_NONE;
-    }
-    if (!copy_in(p, value, self->in + p->offset)) Py_RETURN_NONE;
+    PyObject* value = PyDict_GetItemWithError(kwargs, p->name);
+    if (!value || !copy_in(p, value, self->in + p->offset)) return NULL;
   }
-  status = self->eval(self->in, self->out, self->work);
-  if (status < 0) return PyLong_FromLong(status);
+  if (self->eval(self->in, self->out, self->work) < 0) return NULL;
   result = PyDict_New();
   if (!result) return NULL;
   for (k = self->n_in; k < self->n_in + self->n_out; ++k) {
@@ -108,6 +106,16 @@ static PyObject* Caller_call(Caller* self, PyObject* args, PyObject* kwargs) {
     }
     Py_DECREF(array);
   }
+  return result;
+}
+
+static PyObject* FastCall_call(FastCall* self, PyObject* args, PyObject* kwargs) {
+  PyObject *result = fast_call(self, args, kwargs), *slow;
+  if (result || PyErr_Occurred()) return result;
+  slow = PyObject_GetAttrString((PyObject*)self, "_call");
+  if (!slow) return NULL;
+  result = PyObject_Call(slow, args, kwargs);
+  Py_DECREF(slow);
   return result;
 }
 
@@ -140,42 +148,46 @@ static int parse_ports(PyObject* specs, Port* ports) {
   return 1;
 }
 
-static PyObject* Caller_new(PyTypeObject* type, PyObject* args, PyObject* kwargs) {
+static PyObject* FastCall_bind(FastCall* self, PyObject* args) {
   unsigned long long eval, in, out, work;
-  PyObject *inputs, *outputs, *owner;
-  Caller* self;
-  (void)kwargs;
-  if (!PyArg_ParseTuple(args, "KKKKO!O!O", &eval, &in, &out, &work, &PyTuple_Type, &inputs,
-                        &PyTuple_Type, &outputs, &owner))
+  PyObject *inputs, *outputs;
+  Port* ports;
+  if (!PyArg_ParseTuple(args, "KKKKO!O!", &eval, &in, &out, &work, &PyTuple_Type, &inputs,
+                        &PyTuple_Type, &outputs))
     return NULL;
-  self = (Caller*)type->tp_alloc(type, 0);
-  if (!self) return NULL;
+  if (self->ports) {
+    PyErr_SetString(PyExc_RuntimeError, "_bind_fast: already bound");
+    return NULL;
+  }
+  self->n_in = PyTuple_GET_SIZE(inputs);
+  self->n_out = PyTuple_GET_SIZE(outputs);
+  ports = (Port*)PyMem_Calloc((size_t)(self->n_in + self->n_out), sizeof(Port));
+  if (!ports) return PyErr_NoMemory();
+  self->ports = ports; /* dealloc releases the names parsed so far, even on error */
+  if (!parse_ports(inputs, ports) || !parse_ports(outputs, ports + self->n_in)) return NULL;
   self->eval = (eval_fn)(uintptr_t)eval;
   self->in = (double*)(uintptr_t)in;
   self->out = (double*)(uintptr_t)out;
   self->work = (void*)(uintptr_t)work;
-  self->n_in = PyTuple_GET_SIZE(inputs);
-  self->n_out = PyTuple_GET_SIZE(outputs);
-  self->ports = (Port*)PyMem_Calloc((size_t)(self->n_in + self->n_out), sizeof(Port));
-  Py_INCREF(owner);
-  self->owner = owner;
-  if (!self->ports) { Py_DECREF(self); return PyErr_NoMemory(); }
-  if (!parse_ports(inputs, self->ports) || !parse_ports(outputs, self->ports + self->n_in)) {
-    Py_DECREF(self);
-    return NULL;
-  }
-  return (PyObject*)self;
+  Py_RETURN_NONE;
 }
 
-static PyTypeObject CallerType = {
+static PyMethodDef FastCall_methods[] = {
+    {"_bind_fast", (PyCFunction)FastCall_bind, METH_VARARGS,
+     "_bind_fast(eval, in, out, work, inputs, outputs): see runtime/_fastcall.c"},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyTypeObject FastCallType = {
     PyVarObject_HEAD_INIT(NULL, 0)
-    .tp_name = "hybridgen_fastcall.Caller",
-    .tp_basicsize = sizeof(Caller),
-    .tp_dealloc = (destructor)Caller_dealloc,
-    .tp_call = (ternaryfunc)Caller_call,
-    .tp_flags = Py_TPFLAGS_DEFAULT,
-    .tp_doc = "Caller(eval, in, out, work, inputs, outputs, owner): see the module source",
-    .tp_new = Caller_new,
+    .tp_name = "hybridgen_fastcall.FastCall",
+    .tp_basicsize = sizeof(FastCall),
+    .tp_dealloc = (destructor)FastCall_dealloc,
+    .tp_call = (ternaryfunc)FastCall_call,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE,
+    .tp_doc = "Base class of GeneratedFunction: the compiled call path (runtime/_fastcall.c)",
+    .tp_methods = FastCall_methods,
+    .tp_new = PyType_GenericNew,
 };
 
 static struct PyModuleDef module = {
@@ -186,12 +198,12 @@ static struct PyModuleDef module = {
 PyMODINIT_FUNC PyInit_hybridgen_fastcall(void) {
   PyObject* m;
   import_array();
-  if (PyType_Ready(&CallerType) < 0) return NULL;
+  if (PyType_Ready(&FastCallType) < 0) return NULL;
   m = PyModule_Create(&module);
   if (!m) return NULL;
-  Py_INCREF(&CallerType);
-  if (PyModule_AddObject(m, "Caller", (PyObject*)&CallerType) < 0) {
-    Py_DECREF(&CallerType);
+  Py_INCREF(&FastCallType);
+  if (PyModule_AddObject(m, "FastCall", (PyObject*)&FastCallType) < 0) {
+    Py_DECREF(&FastCallType);
     Py_DECREF(m);
     return NULL;
   }

@@ -82,8 +82,22 @@ def _ptr(array: np.ndarray) -> int:
     return array.ctypes.data
 
 
-class GeneratedFunction:
-    """One generated function of a task (see the module docstring)."""
+_COMPILED = fastcall.extension()
+# With the compiled call path, GeneratedFunction derives from its C type, whose tp_call takes
+# the keyword arguments directly (no Python frame, no second dict); it falls back to _call.
+_CallBase: type = _COMPILED.FastCall if _COMPILED is not None else object
+
+
+class GeneratedFunction(_CallBase):  # type: ignore[misc, valid-type]
+    """One generated function of a task (see the module docstring).
+
+    ``fn(**inputs)`` evaluates once and returns {output name: array shaped as in the
+    manifest}. Compiled path (``runtime.fastcall``): float64 numpy inputs of the manifest's
+    shapes are copied straight into the C input struct, the typed entry point is called and
+    fresh column-major arrays come back. Anything else, and any negative status, goes through
+    ``_call``: the same steps in Python, with ``_coerce`` for other types and shapes and, on
+    an error status, the InputError that names the input.
+    """
 
     def __init__(self, lib: ctypes.CDLL, task: str, name: str, spec: Mapping[str, object],
                  status_codes: Mapping[int, str]):
@@ -124,12 +138,10 @@ class GeneratedFunction:
             "itemsize": 8 * self._n_out,
         })
         self._matrix_outputs = [(p.name, len(p.shape) == 2) for p in self.outputs]
-        compiled = fastcall.extension()
-        self._fast = None if compiled is None else compiled.Caller(
-            ctypes.cast(self._eval, ctypes.c_void_p).value, *self._args,
-            tuple((p.name, p.shape, p.offset) for p in self.inputs),
-            tuple((p.name, p.shape, p.offset) for p in self.outputs),
-            (lib, self._in, self._out, self._work))
+        if _COMPILED is not None:
+            self._bind_fast(ctypes.cast(self._eval, ctypes.c_void_p).value, *self._args,
+                            tuple((p.name, p.shape, p.offset) for p in self.inputs),
+                            tuple((p.name, p.shape, p.offset) for p in self.outputs))
         codes = {label: code for code, label in status_codes.items()}
         self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
         self._invalid_input = codes.get("INVALID_INPUT", -6)
@@ -181,20 +193,10 @@ class GeneratedFunction:
         label = self.status_codes.get(status, "UNKNOWN")
         raise StatusError(f"{self.task}.{self.name}{where}: status {status} ({label})", status)
 
-    def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
-        """Evaluate once; returns {output name: array shaped as in the manifest}.
-
-        Fast path (``runtime.fastcall``, in C; else the same steps here): float64 numpy
-        inputs of the manifest's shapes are copied straight into the C input struct;
-        finiteness is checked by the C (status NONFINITE_INPUT), and only then does Python
-        work out which input was at fault. Anything else goes through ``_coerce``.
-        """
-        if self._fast is not None:
-            result = self._fast(inputs)
-            if type(result) is dict:
-                return result
-            if result is not None:
-                self._raise_for(result, inputs)
+    def _call(self, **inputs: object) -> dict[str, np.ndarray]:
+        """The Python call path (see the class docstring): finiteness is checked by the C
+        (status NONFINITE_INPUT), and only then does Python work out which input was at
+        fault."""
         if len(inputs) != len(self._in_views):
             self._check(inputs, batch=False)
         for port, view in self._in_views:
@@ -211,6 +213,10 @@ class GeneratedFunction:
         record = np.ndarray((), self._out_dtype, self._out.copy())
         return {name: record[name].T if matrix else record[name]
                 for name, matrix in self._matrix_outputs}
+
+    if _COMPILED is None:
+        def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
+            return self._call(**inputs)
 
     def _raise_for(self, status: int, inputs: dict[str, object]) -> None:
         """InputError naming the input behind a NONFINITE_INPUT or INVALID_INPUT status, else

@@ -88,12 +88,13 @@ def test_outputs_are_copies(modules):
     assert np.array_equal(first, kept)
 
 
-def test_compiled_call_path_is_used_and_equals_the_python_path(modules, monkeypatch):
+def test_compiled_call_path_is_used_and_equals_the_python_path(modules):
     """runtime/_fastcall.c and the Python steps it replaces give identical outputs, also for
     strided and transposed (non-contiguous) inputs and for matrix inputs."""
     from hybridgen.runtime import fastcall
 
     assert fastcall.extension() is not None, "the compiled call path did not build"
+    assert "__call__" not in vars(type(modules["panda"]["dynamics"]))  # the C slot is used
     rng = np.random.default_rng(3)
     cases = [(modules["panda"]["dynamics"], {"q": rng.standard_normal((7, 2))[:, 0],
                                              "qd": rng.standard_normal(14)[::2]})]
@@ -102,11 +103,7 @@ def test_compiled_call_path_is_used_and_equals_the_python_path(modules, monkeypa
     cases.append((rod, {"N": rng.standard_normal((2, 6)).T, "T": rng.standard_normal((6, 4)),
                         "A": A @ A.T + np.eye(6), "B": np.asfortranarray(B @ B.T + np.eye(6))}))
     for fn, inputs in cases:
-        assert fn._fast is not None
-        fast = fn(**inputs)
-        monkeypatch.setattr(fn, "_fast", None)
-        slow = fn(**inputs)
-        monkeypatch.undo()
+        fast, slow = fn(**inputs), fn._call(**inputs)
         assert fast.keys() == slow.keys()
         for name in fast:
             assert fast[name].shape == slow[name].shape and fast[name].flags.f_contiguous
@@ -126,12 +123,10 @@ def test_compiled_call_path_is_used_and_equals_the_python_path(modules, monkeypa
         ({"q": np.zeros(7), "qd": np.r_[np.zeros(6), np.inf]}, "'qd' is not finite at index [6]"),
     ],
 )
-def test_bad_inputs_raise_naming_the_input(modules, inputs, message, compiled, monkeypatch):
+def test_bad_inputs_raise_naming_the_input(modules, inputs, message, compiled):
     fn = modules["panda"]["dynamics"]
-    if not compiled:
-        monkeypatch.setattr(fn, "_fast", None)
     with pytest.raises(InputError) as err:
-        fn(**inputs)
+        (fn if compiled else fn._call)(**inputs)
     assert message in str(err.value)
 
 
