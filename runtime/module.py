@@ -1,4 +1,5 @@
-"""Load a generated task folder and call its C functions from Python (ctypes).
+"""Load a generated task folder and call its C functions from Python (ctypes and, for single
+calls, the compiled call path of ``runtime.fastcall``).
 
     mod = load("generated/panda")
     out = mod["dynamics"](q=q, qd=qd)           # dict of numpy arrays, shaped as the manifest
