@@ -12,41 +12,22 @@
 #include "timing.h"
 
 #define X(F, NAME)                                                                         \
+  static const F##_in* pool_##F;                                                           \
+  static int run_##F(void* ctx, long k) {                                                  \
+    static F##_out out;                                                                    \
+    static F##_workspace work;                                                             \
+    (void)ctx;                                                                             \
+    return F##_eval(&pool_##F[k], &out, &work);                                            \
+  }                                                                                        \
   static void bench_##F(const char* dir, long calls, int reps, long long overhead) {       \
     char path[4096];                                                                       \
     double* pool = NULL;                                                                   \
-    static F##_out out;                                                                    \
-    static F##_workspace work;                                                             \
-    const F##_in* in;                                                                      \
-    long n, records, k, bad = 0, allocs;                                                   \
-    long long* samples;                                                                    \
-    int r;                                                                                 \
+    long records;                                                                          \
     snprintf(path, sizeof path, "%s/%s.in", dir, NAME);                                    \
-    n = bench_read_doubles(path, &pool);                                                   \
-    records = (long)(n * (long)sizeof(double) / (long)sizeof(F##_in));                     \
-    if (records < 1) { fprintf(stderr, "harness: no inputs in %s\n", path); exit(2); }     \
-    in = (const F##_in*)pool;                                                              \
-    samples = (long long*)__libc_malloc(sizeof(long long) * (size_t)(calls * reps));       \
-    {                                                                                      \
-      long long start = bench_now_ns();                                                    \
-      for (k = 0; k < BENCH_WARMUP_CALLS || bench_now_ns() - start < BENCH_WARMUP_NS; ++k) \
-        F##_eval(&in[k % records], &out, &work);                                           \
-    }                                                                                      \
-    bench_allocs = 0;                                                                      \
-    bench_count_allocs = 1;                                                                \
-    for (r = 0; r < reps; ++r)                                                             \
-      for (k = 0; k < calls; ++k) {                                                        \
-        long long t0 = bench_now_ns();                                                     \
-        int status = F##_eval(&in[k % records], &out, &work);                              \
-        samples[r * calls + k] = bench_now_ns() - t0 - overhead;                           \
-        bad += status != 0;                                                                \
-      }                                                                                    \
-    bench_count_allocs = 0;                                                                \
-    allocs = bench_allocs;                                                                 \
-    bench_print_stats(stdout, NAME, bench_summarise(samples, calls, reps), allocs, bad);   \
-    printf("\n");                                                                          \
-    fflush(stdout);                                                                        \
-    __libc_free(samples);                                                                  \
+    records = bench_read_doubles(path, &pool) * (long)sizeof(double) / (long)sizeof(F##_in); \
+    if (records < 1) { fprintf(stderr, "harness: no inputs in %s\n", path); exit(2); }    \
+    pool_##F = (const F##_in*)pool;                                                        \
+    bench_time_calls(NAME, run_##F, NULL, records, calls, reps, overhead);                 \
     __libc_free(pool);                                                                     \
   }
 FUNCTIONS

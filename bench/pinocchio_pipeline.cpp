@@ -159,27 +159,15 @@ void save(const std::string& path, const std::vector<double>& values) {
   std::fclose(f);
 }
 
+// bench_time_calls (timing.h) on a callable run(k), through a trampoline.
 template <typename Run>
 void time_calls(const char* name, long records, long calls, int reps, long long overhead,
                 Run run) {
-  const long long start = bench_now_ns();
-  for (long k = 0; k < BENCH_WARMUP_CALLS || bench_now_ns() - start < BENCH_WARMUP_NS; ++k)
-    run(k % records);
-  long long* samples = static_cast<long long*>(__libc_malloc(sizeof(long long) * calls * reps));
-  bench_allocs = 0;
-  bench_count_allocs = 1;
-  for (int r = 0; r < reps; ++r)
-    for (long k = 0; k < calls; ++k) {
-      const long long t0 = bench_now_ns();
-      run(k % records);
-      samples[r * calls + k] = bench_now_ns() - t0 - overhead;
-    }
-  bench_count_allocs = 0;
-  const long allocs = bench_allocs;
-  bench_print_stats(stdout, name, bench_summarise(samples, calls, reps), allocs, 0);
-  std::printf("\n");
-  std::fflush(stdout);
-  __libc_free(samples);
+  const bench_run trampoline = [](void* ctx, long k) {
+    (*static_cast<Run*>(ctx))(k);
+    return 0;
+  };
+  bench_time_calls(name, trampoline, &run, records, calls, reps, overhead);
 }
 
 }  // namespace

@@ -24,7 +24,6 @@ import json
 import os
 import platform
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -185,7 +184,10 @@ def build_pinocchio(build: Path) -> Path:
 # --- the parts of the run ------------------------------------------------------------------------
 
 def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe: Path | None,
-               rng: np.random.Generator) -> dict[str, Any]:
+               rng: np.random.Generator, python_calls: int, batch_count: int) -> dict[str, Any]:
+    """C (and Pinocchio) timings of every function of the task; on the same pools, the Python
+    single-call cost of `dynamics` and `decoupled_control` and, if ``batch_count``, the
+    `.batch` throughput of `dynamics`."""
     folder = ROOT / "generated" / task_name
     manifest = json.loads((folder / "manifest.json").read_text())
     task = load_task(ROOT / "tasks" / manifest["task"]["file"])
@@ -212,6 +214,12 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
             entry = result["functions"][name]
             entry["pinocchio"] = pstats
             entry["ratio"] = pstats["median_ns"] / max(entry["c"]["median_ns"], 1e-9)
+    result["python"] = {name: python_overhead(module[name], pools[name][:64],
+                                              stats[name]["median_ns"], python_calls)
+                        for name in ("dynamics", "decoupled_control") if name in functions}
+    if batch_count and "dynamics" in functions:
+        result["batch"] = batch_throughput(module["dynamics"], pools["dynamics"][:64],
+                                           batch_count)
     return result
 
 
@@ -252,7 +260,7 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
 
 
 def python_overhead(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], c_ns: float,
-                    calls: int = 20000) -> dict[str, float]:
+                    calls: int) -> dict[str, float]:
     """Median wall time of one ``fn(**inputs)`` call (perf_counter_ns overhead removed) and
     the excess over the C median."""
     clock = time.perf_counter_ns
@@ -447,27 +455,21 @@ def main(argv: list[str] | None = None) -> int:
     build.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(SEED)
     pinocchio_exe = build_pinocchio(build)
+    batch_task = "panda" if "panda" in tasks else tasks[0]
     results = []
     for task in tasks:
         print(f"timing {task} ...", flush=True)
-        results.append(bench_task(task, build, args.calls, args.reps, pinocchio_exe, rng))
+        results.append(bench_task(task, build, args.calls, args.reps, pinocchio_exe, rng,
+                                  2000 if args.quick else 20000,
+                                  (10_000 if args.quick else 100_000) * (task == batch_task)))
     report: dict[str, Any] = {"machine": machine(), "calls_per_rep": args.calls,
-                                 "reps": args.reps, "tasks": results}
-    python: dict[str, Any] = {"single": {}}
-    for res in results:
-        module = load(ROOT / "generated" / str(res["task"]))
-        for name in ("dynamics", "decoupled_control"):
-            if name in res["functions"]:
-                pool = input_pool(module[name], load_task(
-                    ROOT / "tasks" / f"{res['task']}.toml").robot.model, rng, 64)[0]
-                c_ns = res["functions"][name]["c"]["median_ns"]
-                python["single"][f"{res['task']}.{name}"] = python_overhead(  # type: ignore
-                    module[name], pool, c_ns, 2000 if args.quick else 20000)
-        if res["task"] == tasks[0] or res["task"] == "panda":
-            pool = input_pool(module["dynamics"], load_task(
-                ROOT / "tasks" / f"{res['task']}.toml").robot.model, rng, 64)[0]
-            python["batch"] = {"task": res["task"], **batch_throughput(
-                module["dynamics"], pool, 10_000 if args.quick else 100_000)}
+                              "reps": args.reps, "tasks": results}
+    python: dict[str, Any] = {
+        "single": {f"{res['task']}.{name}": cost for res in results
+                   for name, cost in res.pop("python").items()},
+        "batch": next(({"task": res["task"], **res.pop("batch")} for res in results
+                       if "batch" in res), None),
+    }
     report["python"] = python
     print(table(results))
     print(json.dumps(python, indent=1))
@@ -483,7 +485,6 @@ def main(argv: list[str] | None = None) -> int:
                   f"({c['kind']} {c['limit']:g})")
         status = 0 if all(c["pass"] for c in checks) else 1
     (out / "results.json").write_text(json.dumps(report, indent=1) + "\n")
-    shutil.rmtree(build / "tmp", ignore_errors=True)
     return status
 
 

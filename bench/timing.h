@@ -128,6 +128,38 @@ static void bench_print_stats(FILE* f, const char* name, bench_stats st, long al
   fprintf(f, "}");
 }
 
+/* Evaluates pool record k of ctx; returns a status (0 OK). */
+typedef int (*bench_run)(void* ctx, long k);
+
+/* Time one function the same way on both sides: a warm-up, then reps x calls timed calls of
+ * run(ctx, k % records), one clock pair each (overhead subtracted), allocations counted;
+ * prints one JSON line of bench_print_stats. */
+static void bench_time_calls(const char* name, bench_run run, void* ctx, long records,
+                             long calls, int reps, long long overhead) {
+  long long start = bench_now_ns(), *samples;
+  long k, bad = 0, allocs;
+  int r;
+  for (k = 0; k < BENCH_WARMUP_CALLS || bench_now_ns() - start < BENCH_WARMUP_NS; ++k)
+    run(ctx, k % records);
+  samples = (long long*)__libc_malloc(sizeof(long long) * (size_t)(calls * reps));
+  if (!samples) { fprintf(stderr, "bench: out of memory\n"); exit(2); }
+  bench_allocs = 0;
+  bench_count_allocs = 1;
+  for (r = 0; r < reps; ++r)
+    for (k = 0; k < calls; ++k) {
+      long long t0 = bench_now_ns();
+      int status = run(ctx, k % records);
+      samples[r * calls + k] = bench_now_ns() - t0 - overhead;
+      bad += status != 0;
+    }
+  bench_count_allocs = 0;
+  allocs = bench_allocs;
+  bench_print_stats(stdout, name, bench_summarise(samples, calls, reps), allocs, bad);
+  printf("\n");
+  fflush(stdout);
+  __libc_free(samples);
+}
+
 /* Read a whole binary file of doubles; returns the count (0 on error). */
 static long bench_read_doubles(const char* path, double** data) {
   FILE* f = fopen(path, "rb");

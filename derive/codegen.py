@@ -21,7 +21,7 @@ modules; ``(void)`` casts for the parameters CasADi leaves unused, so that the f
 under ``-std=c99 -pedantic -Wall -Wextra -Werror``; and CasADi's ``casadi_fmax``/``casadi_fmin``
 helpers written as comparisons with C99's NaN rule instead of calls to libm's fmax/fmin, which
 compilers inline only under -ffinite-math-only (the pivot guards use one or two per Cholesky
-pivot: about 70 calls, a fifth of ``decoupled_control``'s time; docs/performance.md).
+pivot: about 70 calls in ``decoupled_control``, 6 % of its time; docs/performance.md).
 """
 
 from __future__ import annotations

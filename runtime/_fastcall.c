@@ -51,7 +51,6 @@ static void FastCall_dealloc(FastCall* self) {
 static int copy_in(const Port* p, PyObject* value, double* dst) {
   PyArrayObject* a;
   const char* data;
-  const npy_intp* strides;
   npy_intp i, j;
   if (!PyArray_CheckExact(value)) return 0;
   a = (PyArrayObject*)value;
@@ -60,19 +59,14 @@ static int copy_in(const Port* p, PyObject* value, double* dst) {
   for (i = 0; i < p->ndim; ++i)
     if (PyArray_DIMS(a)[i] != p->dims[i]) return 0;
   data = PyArray_BYTES(a);
-  strides = PyArray_STRIDES(a);
   if (PyArray_IS_F_CONTIGUOUS(a)) { /* vectors, column-major matrices: the _in layout */
     memcpy(dst, data, (size_t)p->size * sizeof(double));
-  } else if (p->ndim == 2 && PyArray_IS_C_CONTIGUOUS(a) && PyArray_ISALIGNED(a)) {
-    const double* src = (const double*)data; /* numpy's default row-major: transpose */
-    for (j = 0; j < p->dims[1]; ++j)
-      for (i = 0; i < p->dims[0]; ++i) dst[i + p->dims[0] * j] = src[i * p->dims[1] + j];
-  } else if (p->ndim == 1) {
-    for (i = 0; i < p->dims[0]; ++i) memcpy(&dst[i], data + i * strides[0], sizeof(double));
-  } else {
-    for (j = 0; j < p->dims[1]; ++j)
+  } else { /* any strides, numpy's default row-major included */
+    const npy_intp* strides = PyArray_STRIDES(a);
+    npy_intp cols = p->ndim == 2 ? p->dims[1] : 1, col_stride = p->ndim == 2 ? strides[1] : 0;
+    for (j = 0; j < cols; ++j)
       for (i = 0; i < p->dims[0]; ++i)
-        memcpy(&dst[i + p->dims[0] * j], data + i * strides[0] + j * strides[1], sizeof(double));
+        memcpy(&dst[i + p->dims[0] * j], data + i * strides[0] + j * col_stride, sizeof(double));
   }
   return 1;
 }

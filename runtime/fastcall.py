@@ -11,13 +11,10 @@ It is compiled once per Python and numpy version into the build cache
 
 from __future__ import annotations
 
-import hashlib
 import importlib.util
 import os
-import subprocess
 import sys
 import sysconfig
-import tempfile
 import warnings
 from functools import cache
 from pathlib import Path
@@ -25,7 +22,7 @@ from types import ModuleType
 
 import numpy as np
 
-from .build import cache_dir, compiler
+from .build import CFLAGS, BuildError, compile_cached
 
 SOURCE = Path(__file__).with_name("_fastcall.c")
 MODULE = "hybridgen_fastcall"
@@ -33,22 +30,10 @@ MODULE = "hybridgen_fastcall"
 
 def _build() -> Path:
     includes = [sysconfig.get_paths()["include"], np.get_include()]
-    cmd_flags = ["-std=c99", "-O2", "-fPIC", "-shared", *(f"-I{i}" for i in includes)]
-    digest = hashlib.sha256(SOURCE.read_bytes())
-    digest.update(" ".join([compiler(), *cmd_flags, sys.version, np.__version__]).encode())
+    flags = CFLAGS + tuple(f"-I{i}" for i in includes)
     suffix = sysconfig.get_config_var("EXT_SUFFIX") or ".so"
-    target = cache_dir() / f"fastcall-{digest.hexdigest()[:24]}" / f"{MODULE}{suffix}"
-    if target.is_file():
-        return target
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
-        tmp_lib = Path(tmp) / target.name
-        proc = subprocess.run([compiler(), *cmd_flags, str(SOURCE), "-o", str(tmp_lib)],
-                              capture_output=True, text=True, check=False)
-        if proc.returncode != 0:
-            raise RuntimeError(proc.stderr)
-        os.replace(tmp_lib, target)
-    return target
+    return compile_cached([SOURCE], flags, MODULE + suffix,
+                          key=f"{sys.version} numpy {np.__version__}")
 
 
 @cache
@@ -63,7 +48,7 @@ def extension() -> ModuleType | None:
         assert spec is not None and spec.loader is not None
         module = importlib.util.module_from_spec(spec)
         spec.loader.exec_module(module)
-    except (RuntimeError, OSError, ImportError) as exc:
+    except (BuildError, OSError, ImportError) as exc:
         warnings.warn(f"hybridgen: the compiled call path is unavailable, using Python "
                       f"(about 3 us more per call): {exc}", RuntimeWarning, stacklevel=2)
         return None

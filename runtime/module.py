@@ -126,7 +126,7 @@ class GeneratedFunction(_CallBase):  # type: ignore[misc, valid-type]
         self._in = np.zeros(self._n_in, dtype=DOUBLE)
         self._out = np.zeros(self._n_out, dtype=DOUBLE)
         self._args = (_ptr(self._in), _ptr(self._out), _ptr(self._work))
-        # Views into the input struct, column-major for matrices (fast path of __call__).
+        # Views into the input struct, column-major for matrices (the Python path, _call).
         self._in_views = [(p, self._in[p.offset : p.offset + p.size].reshape(p.shape, order="F"))
                           for p in self.inputs]
         # The output struct as a numpy record type: a call copies the struct once and returns
