@@ -31,7 +31,7 @@ using Map = Eigen::Map<const Eigen::MatrixXd>;
 
 namespace {
 
-// dynamics(q, qd) -> M, h, g, oMf, J, Jdot_qd: crba, nonLinearEffects,
+// dynamics(q, q_dot) -> M, h, g, oMf, J, J_dot_q_dot: crba, nonLinearEffects,
 // computeGeneralizedGravity, computeJointJacobiansTimeVariation (J and dJ in one pass),
 // updateFramePlacement, getFrameJacobian / getFrameJacobianTimeVariation (LOCAL_WORLD_ALIGNED).
 struct Dynamics {
@@ -39,7 +39,7 @@ struct Dynamics {
   pinocchio::Data& data;
   pinocchio::FrameIndex frame;
   Eigen::Matrix<double, 6, Eigen::Dynamic> J, dJ;
-  Vector6 Jdot_qd;
+  Vector6 J_dot_q_dot;
 
   Dynamics(const pinocchio::Model& m, pinocchio::Data& d, pinocchio::FrameIndex f)
       : model(m), data(d), frame(f), J(6, m.nv), dJ(6, m.nv) {
@@ -57,7 +57,7 @@ struct Dynamics {
     pinocchio::getFrameJacobian(model, data, frame, pinocchio::LOCAL_WORLD_ALIGNED, J);
     pinocchio::getFrameJacobianTimeVariation(model, data, frame, pinocchio::LOCAL_WORLD_ALIGNED,
                                              dJ);
-    Jdot_qd.noalias() = dJ * v;
+    J_dot_q_dot.noalias() = dJ * v;
   }
 
   void write(std::vector<double>& out) const {
@@ -69,13 +69,13 @@ struct Dynamics {
     const Eigen::Matrix4d H = data.oMf[frame].toHomogeneousMatrix();
     for (int k = 0; k < 16; ++k) out.push_back(H.data()[k]);
     for (int k = 0; k < 6 * n; ++k) out.push_back(J.data()[k]);
-    for (int k = 0; k < 6; ++k) out.push_back(Jdot_qd[k]);
+    for (int k = 0; k < 6; ++k) out.push_back(J_dot_q_dot[k]);
   }
 };
 
-// decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0)
-// -> tau, f, theta_dot_comm, f_ccomm (paper 000, Eqs. (21), (24), (25)), as
-// derive/schemes/general_contact.py defines them: M, h, J, Jdot_qd as in Dynamics (without
+// decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0)
+// -> tau, f, theta_dot_prime_cmd, f_c_cmd (paper 000, Eqs. (21), (24), (25)), as
+// derive/schemes/general_contact.py defines them: M, h, J, J_dot_q_dot as in Dynamics (without
 // g), Pinocchio's sparse Cholesky of M for M^-1 J^T, M^-1 h and M^-1 tau_0, Eigen LLT for
 // Lambda_inv = J M^-1 J^T, N^T B N and T^T A T.
 struct Decoupled {
@@ -87,7 +87,7 @@ struct Decoupled {
   Eigen::LLT<Matrix6> llt_lambda;
   Matrix6x BN, AT;
   Eigen::LLT<MatrixSmall> llt_n, llt_t;
-  Vector6 bias, theta_dot_comm, f_ccomm, accel, f;
+  Vector6 bias, theta_dot_prime_cmd, f_c_cmd, accel, f;
 
   Decoupled(const pinocchio::Model& m, pinocchio::Data& d, pinocchio::FrameIndex fr, int rank)
       : dyn(m, d, fr), r(rank), MinvJt(m.nv, 6), Minv_h(m.nv), Minv_tau0(m.nv), tau(m.nv),
@@ -97,23 +97,23 @@ struct Decoupled {
     const pinocchio::Model& model = dyn.model;
     pinocchio::Data& data = dyn.data;
     const int nq = model.nq, nv = model.nv;
-    Eigen::Map<const Eigen::VectorXd> q(x, nq), qd(x + nq, nv);
+    Eigen::Map<const Eigen::VectorXd> q(x, nq), q_dot(x + nq, nv);
     const double* p = x + nq + nv;
     Eigen::Map<const Matrix6x> N(p, 6, r), T(p + 6 * r, 6, 6 - r);
     p += 36;
-    Eigen::Map<const Vector6> Tdot_beta(p), b_e(p + 42);
+    Eigen::Map<const Vector6> T_dot_beta(p), b_e(p + 42);
     Eigen::Map<const Matrix6> Phi_e(p + 6), A(p + 48), B(p + 84);
-    Eigen::Map<const Vector6> theta_dot_u(p + 120), f_cu(p + 126);
+    Eigen::Map<const Vector6> theta_dot_prime_u(p + 120), f_c_u(p + 126);
     Eigen::Map<const Eigen::VectorXd> tau_0(p + 132, nv);
 
     pinocchio::crba(model, data, q, pinocchio::Convention::WORLD);
-    pinocchio::nonLinearEffects(model, data, q, qd);
-    pinocchio::computeJointJacobiansTimeVariation(model, data, q, qd);
+    pinocchio::nonLinearEffects(model, data, q, q_dot);
+    pinocchio::computeJointJacobiansTimeVariation(model, data, q, q_dot);
     pinocchio::updateFramePlacement(model, data, dyn.frame);
     pinocchio::getFrameJacobian(model, data, dyn.frame, pinocchio::LOCAL_WORLD_ALIGNED, dyn.J);
     pinocchio::getFrameJacobianTimeVariation(model, data, dyn.frame,
                                              pinocchio::LOCAL_WORLD_ALIGNED, dyn.dJ);
-    dyn.Jdot_qd.noalias() = dyn.dJ * qd;
+    dyn.J_dot_q_dot.noalias() = dyn.dJ * q_dot;
     pinocchio::cholesky::decompose(model, data);
     MinvJt = dyn.J.transpose();
     pinocchio::cholesky::solve(model, data, MinvJt);
@@ -122,20 +122,20 @@ struct Decoupled {
     Minv_h = data.nle;
     pinocchio::cholesky::solve(model, data, Minv_h);
     bias.noalias() = dyn.J * Minv_h;
-    bias -= dyn.Jdot_qd;
+    bias -= dyn.J_dot_q_dot;
 
-    BN.noalias() = B * N;  // (24): Omega_m(B) theta_dot_u
+    BN.noalias() = B * N;  // (24): Omega_m(B) theta_dot_prime_u
     llt_n.compute(N.transpose() * BN);
-    theta_dot_comm = theta_dot_u;
-    theta_dot_comm.noalias() -= BN * llt_n.solve(N.transpose() * theta_dot_u);
-    AT.noalias() = A * T;  // (25): Omega_f(A) f_cu
+    theta_dot_prime_cmd = theta_dot_prime_u;
+    theta_dot_prime_cmd.noalias() -= BN * llt_n.solve(N.transpose() * theta_dot_prime_u);
+    AT.noalias() = A * T;  // (25): Omega_f(A) f_c_u
     llt_t.compute(T.transpose() * AT);
-    f_ccomm = f_cu;
-    f_ccomm.noalias() -= AT * llt_t.solve(T.transpose() * f_cu);
+    f_c_cmd = f_c_u;
+    f_c_cmd.noalias() -= AT * llt_t.solve(T.transpose() * f_c_u);
 
-    accel = theta_dot_comm + Tdot_beta + b_e + bias;  // (21)
-    accel.noalias() += Phi_e * f_ccomm;
-    f = llt_lambda.solve(accel) + f_ccomm;
+    accel = theta_dot_prime_cmd + T_dot_beta + b_e + bias;  // (21)
+    accel.noalias() += Phi_e * f_c_cmd;
+    f = llt_lambda.solve(accel) + f_c_cmd;
     Minv_tau0 = tau_0;  // null-space torque (1 - J^T Jbar^T) tau_0
     pinocchio::cholesky::solve(model, data, Minv_tau0);
     tau = tau_0;
@@ -145,8 +145,8 @@ struct Decoupled {
   void write(std::vector<double>& out) const {
     for (int i = 0; i < dyn.model.nv; ++i) out.push_back(tau[i]);
     for (int i = 0; i < 6; ++i) out.push_back(f[i]);
-    for (int i = 0; i < 6; ++i) out.push_back(theta_dot_comm[i]);
-    for (int i = 0; i < 6; ++i) out.push_back(f_ccomm[i]);
+    for (int i = 0; i < 6; ++i) out.push_back(theta_dot_prime_cmd[i]);
+    for (int i = 0; i < 6; ++i) out.push_back(f_c_cmd[i]);
   }
 };
 

@@ -235,8 +235,8 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
                        str(calls), str(reps), str(out)])
     timing = {str(s["name"]): s for s in lines[1:]}
     agreement = {}
-    compared = {"dynamics": ["M", "h", "g", "oMf", "J", "Jdot_qd"],
-                "decoupled_control": ["tau", "f", "theta_dot_comm", "f_ccomm"]}
+    compared = {"dynamics": ["M", "h", "g", "oMf", "J", "J_dot_q_dot"],
+                "decoupled_control": ["tau", "f", "theta_dot_prime_cmd", "f_c_cmd"]}
     for name, ports in compared.items():
         if name not in pools:
             continue
@@ -358,7 +358,7 @@ def plot_scaling(data: dict[str, Any], path: Path) -> None:
     ops = np.array([r["sx_operations"] for r in rows], dtype=float)
     secs = np.array([r["codegen_s"] for r in rows], dtype=float)
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    a.loglog(n, ops, "o-", label="dynamics (M, h, g, oMf, J, J'qd)")
+    a.loglog(n, ops, "o-", label="dynamics (M, h, g, oMf, J, J'q_dot)")
     a.loglog(n, ops[-1] * (n / n[-1]) ** 2, "k--", lw=0.8, label="n$^2$ reference")
     a.set(xlabel="degrees of freedom n", ylabel="SX operations",
           title=f"operations, slope {data['exponent']:.2f} for n >= 10")

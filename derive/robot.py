@@ -3,17 +3,17 @@
 Recursive spatial algorithms in local (joint) frames, written after Featherstone's *Rigid Body
 Dynamics Algorithms* and matching Pinocchio's conventions and results (tests/test_robot.py):
 
-- ``SymbolicRobot.rnea``: inverse dynamics tau = M(q) qdd + C(q, qd) qd + g(q) (RNEA, Table 5.1);
+- ``SymbolicRobot.rnea``: inverse dynamics tau = M(q) q_ddot + C(q, q_dot) q_dot + g(q) (RNEA, Table 5.1);
 - ``SymbolicRobot.crba``: joint-space inertia M(q) (CRBA, Table 6.2), armature on the diagonal;
 - frame placement oMf, frame Jacobian J (LOCAL_WORLD_ALIGNED, linear rows first) and the
-  Jacobian's time variation J'qd (classical acceleration of the frame at qdd = 0);
-- ``coriolis_matrix``: C(q, qd) from the Christoffel symbols, so that Mdot - 2C is skew-symmetric;
+  Jacobian's time variation J'q_dot (classical acceleration of the frame at q_ddot = 0);
+- ``coriolis_matrix``: C(q, q_dot) from the Christoffel symbols, so that M_dot - 2C is skew-symmetric;
 - ``euler_pose``: X = [x; gamma] with roll-pitch-yaw gamma, P with Y = P Xdot, analytical J_A;
-- ``torque_regressor``: Y(q, qd, qdd) with tau = Y pi over the 10 inertial parameters per body.
+- ``torque_regressor``: Y(q, q_dot, q_ddot) with tau = Y pi over the 10 inertial parameters per body.
 
 Configuration q has Pinocchio's layout (nq entries; a continuous joint contributes cos and sin),
 velocities and torques have nv entries. Derivatives with respect to "q" are taken along the
-tangent space: d/dt q = T(q) qd with T = ``tangent_map`` (nq x nv).
+tangent space: d/dt q = T(q) q_dot with T = ``tangent_map`` (nq x nv).
 
 The module-level ``*_function`` builders return ``casadi.Function`` objects with named inputs and
 outputs; ``PORTS`` documents every name for the manifest.
@@ -113,25 +113,25 @@ class SymbolicRobot:
 
     # --- kinematics -------------------------------------------------------------------------
 
-    def velocities(self, qd: cs.SX) -> list[Motion]:
+    def velocities(self, q_dot: cs.SX) -> list[Motion]:
         """Body spatial velocities v_i in joint frames: v_i = iXl v_l + S_i qd_i."""
         v: list[Motion] = [(ZERO3, ZERO3)]
         for i in range(1, self.n + 1):
             vp = self.liMi[i].inv_act_motion(v[self.parents[i]])
-            v.append(_add(vp, _scale(self.S[i], qd[self._vidx(i)])))
+            v.append(_add(vp, _scale(self.S[i], q_dot[self._vidx(i)])))
         return v
 
     def accelerations(
-        self, v: list[Motion], qd: cs.SX, qdd: cs.SX | None, a0: Motion
+        self, v: list[Motion], q_dot: cs.SX, q_ddot: cs.SX | None, a0: Motion
     ) -> list[Motion]:
         """Body spatial accelerations a_i = iXl a_l + S_i qdd_i + v_i x S_i qd_i, from a_0."""
         a: list[Motion] = [a0]
         for i in range(1, self.n + 1):
             ai = self.liMi[i].inv_act_motion(a[self.parents[i]])
-            vj = _scale(self.S[i], qd[self._vidx(i)])
+            vj = _scale(self.S[i], q_dot[self._vidx(i)])
             ai = _add(ai, motion_cross_motion(v[i], vj))
-            if qdd is not None:
-                ai = _add(ai, _scale(self.S[i], qdd[self._vidx(i)]))
+            if q_ddot is not None:
+                ai = _add(ai, _scale(self.S[i], q_ddot[self._vidx(i)]))
             a.append(ai)
         return a
 
@@ -157,7 +157,7 @@ class SymbolicRobot:
         return chain[::-1]
 
     def frame_jacobian(self, frame_id: int | None = None) -> cs.SX:
-        """J (6 x nv), LOCAL_WORLD_ALIGNED: [v_f; w] = J qd with v_f the velocity of the frame
+        """J (6 x nv), LOCAL_WORLD_ALIGNED: [v_f; w] = J q_dot with v_f the velocity of the frame
         origin and w the angular velocity, both in world axes (pinocchio.getFrameJacobian)."""
         joint, _ = self._frame(frame_id)
         p_f = self.frame_placement(frame_id).p
@@ -171,13 +171,13 @@ class SymbolicRobot:
             J[3:6, self._vidx(j)] = w
         return J
 
-    def frame_jdot_qd(self, qd: cs.SX, v: list[Motion] | None = None,
+    def frame_jdot_qd(self, q_dot: cs.SX, v: list[Motion] | None = None,
                       frame_id: int | None = None) -> cs.SX:
-        """J'qd (6): d/dt(J) qd in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical linear
-        acceleration and the angular acceleration, world axes, at qdd = 0 and without gravity."""
+        """J'q_dot (6): d/dt(J) q_dot in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical linear
+        acceleration and the angular acceleration, world axes, at q_ddot = 0 and without gravity."""
         joint, iMf = self._frame(frame_id)
-        v = v if v is not None else self.velocities(qd)
-        a = self.accelerations(v, qd, None, (ZERO3, ZERO3))
+        v = v if v is not None else self.velocities(q_dot)
+        a = self.accelerations(v, q_dot, None, (ZERO3, ZERO3))
         vf = iMf.inv_act_motion(v[joint])
         af = iMf.inv_act_motion(a[joint])
         lin = af[0] + cs.cross(vf[1], vf[0])
@@ -188,19 +188,19 @@ class SymbolicRobot:
 
     def rnea(
         self,
-        qd: cs.SX,
-        qdd: cs.SX | None,
+        q_dot: cs.SX,
+        q_ddot: cs.SX | None,
         gravity: bool = True,
         inertias: list[Inertia] | None = None,
         v: list[Motion] | None = None,
     ) -> cs.SX:
-        """tau (nv) = M qdd + C qd + g (RNEA); ``qdd=None`` means zero (then tau = h, or the
+        """tau (nv) = M q_ddot + C q_dot + g (RNEA); ``q_ddot=None`` means zero (then tau = h, or the
         bias without gravity), ``inertias`` overrides the bodies' inertias (index 0 unused)."""
         inertias = inertias if inertias is not None else self.inertia
         g = np.asarray(self.robot.model.gravity.linear, dtype=float).reshape(3, 1)
         a0 = (sx(-g), ZERO3) if gravity else (ZERO3, ZERO3)
-        v = v if v is not None else self.velocities(qd)
-        a = self.accelerations(v, qd, qdd, a0)
+        v = v if v is not None else self.velocities(q_dot)
+        a = self.accelerations(v, q_dot, q_ddot, a0)
         f: list[Force] = [(ZERO3, ZERO3)]
         for i in range(1, self.n + 1):
             Ii = inertias[i]
@@ -211,8 +211,8 @@ class SymbolicRobot:
         for i in range(self.n, 0, -1):
             k = self._vidx(i)
             tau[k] = _dot(self.S[i], f[i])
-            if qdd is not None and self.armature[k] != 0.0:
-                tau[k] += self.armature[k] * qdd[k]
+            if q_ddot is not None and self.armature[k] != 0.0:
+                tau[k] += self.armature[k] * q_ddot[k]
             p = self.parents[i]
             if p > 0:
                 f[p] = _add(f[p], self.liMi[i].act_force(f[i]))
@@ -239,7 +239,7 @@ class SymbolicRobot:
         return M
 
     def tangent_map(self) -> cs.SX:
-        """T(q) (nq x nv) with d/dt q = T qd: identity rows, (-sin, cos) for a continuous joint."""
+        """T(q) (nq x nv) with d/dt q = T q_dot: identity rows, (-sin, cos) for a continuous joint."""
         T = cs.SX.zeros(self.robot.nq, self.n)
         for joint in self.robot.joints:
             if joint.kind == "continuous":
@@ -257,7 +257,7 @@ class OperationalSpace:
 
     M = L L^T (``M_chol``), W = L^-1 J^T (nv x 6), so that J M^-1 x = W^T (L^-1 x) costs one
     forward substitution; Lambda_inv = W^T W = J M^-1 J^T (= Phi^r of 004), Lambda_0 (Eq. 13) =
-    Lambda_inv^-1 (6 x 6); bias = J M^-1 h - J'qd (6), the frame's acceleration at tau = 0
+    Lambda_inv^-1 (6 x 6); bias = J M^-1 h - J'q_dot (6), the frame's acceleration at tau = 0
     with the sign flipped, so that mu_p = mu_0 + p_0 = Lambda_0 bias and Lambda_0 thetadot +
     mu_p + f_c = f when tau = J^T f. ``lambda_times(x)`` = Lambda_0 x by two triangular solves
     (no inverse is formed unless ``Lambda_0`` itself is used); ``pivot_ratio``: smallest
@@ -295,19 +295,19 @@ class OperationalSpace:
         return cs.mtimes(self.J.T, f - self.lambda_times(self.J_Minv(tau_0))) + tau_0
 
 
-def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
-    """Build ``OperationalSpace`` from one expression graph: CRBA, RNEA, J and J'qd, then
+def operational_space(sym: SymbolicRobot, q_dot: cs.SX) -> OperationalSpace:
+    """Build ``OperationalSpace`` from one expression graph: CRBA, RNEA, J and J'q_dot, then
     Cholesky solves (no explicit inverse of M)."""
-    v = sym.velocities(qd)
+    v = sym.velocities(q_dot)
     M = sym.crba()
-    h = sym.rnea(qd, None, gravity=True, v=v)
+    h = sym.rnea(q_dot, None, gravity=True, v=v)
     J = sym.frame_jacobian()
-    Jdot_qd = sym.frame_jdot_qd(qd, v=v)
+    J_dot_q_dot = sym.frame_jdot_qd(q_dot, v=v)
     M_chol = Cholesky(M)
     W = M_chol.solve_lower(J.T)  # L^-1 J^T, nv x 6
     Lambda_inv = cs.mtimes(W.T, W)
     Lambda_inv_chol = Cholesky(Lambda_inv)
-    bias = cs.mtimes(W.T, M_chol.solve_lower(h)) - Jdot_qd
+    bias = cs.mtimes(W.T, M_chol.solve_lower(h)) - J_dot_q_dot
     return OperationalSpace(J, M_chol, W, Lambda_inv, Lambda_inv_chol, bias,
                             min_ratio(M_chol.pivot_ratio, Lambda_inv_chol.pivot_ratio))
 
@@ -316,7 +316,7 @@ def operational_space(sym: SymbolicRobot, qd: cs.SX) -> OperationalSpace:
 
 
 def robot_symbols(robot: Robot, *names: str) -> list[cs.SX]:
-    sizes = {"q": robot.nq, "qd": robot.nv, "qdd": robot.nv}
+    sizes = {"q": robot.nq, "q_dot": robot.nv, "q_ddot": robot.nv}
     return [cs.SX.sym(n, sizes[n]) for n in names]
 
 
@@ -333,54 +333,54 @@ def make_function(name: str, inputs: dict[str, cs.SX], outputs: dict[str, cs.SX]
 
 
 def dynamics_function(robot: Robot) -> cs.Function:
-    """dynamics(q[nq], qd[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv], Jdot_qd[6]).
+    """dynamics(q[nq], q_dot[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv], J_dot_q_dot[6]).
 
-    M: joint-space inertia (CRBA); h = C(q, qd) qd + g(q) (pinocchio.nonLinearEffects);
+    M: joint-space inertia (CRBA); h = C(q, q_dot) q_dot + g(q) (pinocchio.nonLinearEffects);
     g: gravity torque; oMf: homogeneous pose of the operational frame; J: frame Jacobian,
-    LOCAL_WORLD_ALIGNED, linear rows first; Jdot_qd = J' qd in the same frame.
+    LOCAL_WORLD_ALIGNED, linear rows first; J_dot_q_dot = J' q_dot in the same frame.
     """
-    q, qd = robot_symbols(robot, "q", "qd")
+    q, q_dot = robot_symbols(robot, "q", "q_dot")
     sym = SymbolicRobot(robot, q)
-    v = sym.velocities(qd)
+    v = sym.velocities(q_dot)
     outputs = {
         "M": sym.crba(),
-        "h": sym.rnea(qd, None, gravity=True, v=v),
+        "h": sym.rnea(q_dot, None, gravity=True, v=v),
         "g": sym.rnea(cs.SX.zeros(robot.nv), None, gravity=True),
         "oMf": sym.frame_placement().homogeneous(),
         "J": sym.frame_jacobian(),
-        "Jdot_qd": sym.frame_jdot_qd(qd, v=v),
+        "J_dot_q_dot": sym.frame_jdot_qd(q_dot, v=v),
     }
-    return make_function("dynamics", {"q": q, "qd": qd}, outputs)
+    return make_function("dynamics", {"q": q, "q_dot": q_dot}, outputs)
 
 
 def inverse_dynamics_function(robot: Robot) -> cs.Function:
-    """inverse_dynamics(q[nq], qd[nv], qdd[nv]) -> tau[nv] = M qdd + h (RNEA, pinocchio.rnea)."""
-    q, qd, qdd = robot_symbols(robot, "q", "qd", "qdd")
-    tau = SymbolicRobot(robot, q).rnea(qd, qdd)
-    return make_function("inverse_dynamics", {"q": q, "qd": qd, "qdd": qdd}, {"tau": tau})
+    """inverse_dynamics(q[nq], q_dot[nv], q_ddot[nv]) -> tau[nv] = M q_ddot + h (RNEA, pinocchio.rnea)."""
+    q, q_dot, q_ddot = robot_symbols(robot, "q", "q_dot", "q_ddot")
+    tau = SymbolicRobot(robot, q).rnea(q_dot, q_ddot)
+    return make_function("inverse_dynamics", {"q": q, "q_dot": q_dot, "q_ddot": q_ddot}, {"tau": tau})
 
 
-def coriolis_matrix(sym: SymbolicRobot, qd: cs.SX, M: cs.SX | None = None) -> cs.SX:
-    """C(q, qd) (nv x nv) in the Christoffel form C_ij = sum_k Gamma_ijk qd_k,
+def coriolis_matrix(sym: SymbolicRobot, q_dot: cs.SX, M: cs.SX | None = None) -> cs.SX:
+    """C(q, q_dot) (nv x nv) in the Christoffel form C_ij = sum_k Gamma_ijk qd_k,
     Gamma_ijk = (dM_ij/dq_k + dM_ik/dq_j - dM_jk/dq_i) / 2.
 
-    With K = d(M qd)/dq (qd held constant) this is C = (Mdot + K - K^T) / 2, hence
-    Mdot - 2C = K^T - K is skew-symmetric and C qd = h - g.
+    With K = d(M q_dot)/dq (q_dot held constant) this is C = (M_dot + K - K^T) / 2, hence
+    M_dot - 2C = K^T - K is skew-symmetric and C q_dot = h - g.
     """
     M = M if M is not None else sym.crba()
     T = sym.tangent_map()
-    Mdot = cs.reshape(cs.jtimes(cs.vec(M), sym.q, cs.mtimes(T, qd)), M.shape)
-    K = cs.mtimes(cs.jacobian(cs.mtimes(M, qd), sym.q), T)
-    return (Mdot + K - K.T) / 2
+    M_dot = cs.reshape(cs.jtimes(cs.vec(M), sym.q, cs.mtimes(T, q_dot)), M.shape)
+    K = cs.mtimes(cs.jacobian(cs.mtimes(M, q_dot), sym.q), T)
+    return (M_dot + K - K.T) / 2
 
 
 def coriolis_function(robot: Robot) -> cs.Function:
-    """coriolis(q[nq], qd[nv]) -> (C[nv x nv], Mdot[nv x nv]): Christoffel-form Coriolis matrix
-    and dM/dt along qd (Mdot = C + C^T)."""
-    q, qd = robot_symbols(robot, "q", "qd")
+    """coriolis(q[nq], q_dot[nv]) -> (C[nv x nv], M_dot[nv x nv]): Christoffel-form Coriolis matrix
+    and dM/dt along q_dot (M_dot = C + C^T)."""
+    q, q_dot = robot_symbols(robot, "q", "q_dot")
     sym = SymbolicRobot(robot, q)
-    C = coriolis_matrix(sym, qd)
-    return make_function("coriolis", {"q": q, "qd": qd}, {"C": C, "Mdot": C + C.T})
+    C = coriolis_matrix(sym, q_dot)
+    return make_function("coriolis", {"q": q, "q_dot": q_dot}, {"C": C, "M_dot": C + C.T})
 
 
 def rpy_from_rotation(R: cs.SX) -> cs.SX:
@@ -420,7 +420,7 @@ def euler_pose_function(robot: Robot) -> cs.Function:
 
     X = [x; gamma]: frame origin in the world and roll-pitch-yaw angles (``rpy_from_rotation``);
     P = blockdiag(1, E(gamma)) maps Xdot to the LOCAL_WORLD_ALIGNED twist, Y = P Xdot (papers 001,
-    003); J_A = P^-1 J the analytical Jacobian, Xdot = J_A qd. Singular at pitch = +-pi/2.
+    003); J_A = P^-1 J the analytical Jacobian, Xdot = J_A q_dot. Singular at pitch = +-pi/2.
     """
     (q,) = robot_symbols(robot, "q")
     sym = SymbolicRobot(robot, q)
@@ -433,8 +433,8 @@ def euler_pose_function(robot: Robot) -> cs.Function:
                          {"X": cs.vertcat(oMf.p, gamma), "P": P, "J_A": J_A})
 
 
-def torque_regressor(sym: SymbolicRobot, qd: cs.SX, qdd: cs.SX) -> cs.SX:
-    """Y (nv x 10 n) with tau = Y pi + armature * qdd, pi the stacked dynamic parameters of the
+def torque_regressor(sym: SymbolicRobot, q_dot: cs.SX, q_ddot: cs.SX) -> cs.SX:
+    """Y (nv x 10 n) with tau = Y pi + armature * q_ddot, pi the stacked dynamic parameters of the
     bodies (pinocchio.Inertia.toDynamicParameters order).
 
     RNEA is linear in the parameters, so Y is the exact Jacobian of RNEA with symbolic inertias.
@@ -443,17 +443,17 @@ def torque_regressor(sym: SymbolicRobot, qd: cs.SX, qdd: cs.SX) -> cs.SX:
     inertias = [sym.inertia[0]] + [
         Inertia.from_dynamic_parameters(pi[10 * (i - 1) : 10 * i]) for i in range(1, sym.n + 1)
     ]
-    tau = sym.rnea(qd, qdd, inertias=inertias)
-    arm = cs.mtimes(cs.diag(sx(sym.armature)), qdd)
+    tau = sym.rnea(q_dot, q_ddot, inertias=inertias)
+    arm = cs.mtimes(cs.diag(sx(sym.armature)), q_ddot)
     return cs.jacobian(tau - arm, pi)
 
 
 def regressor_function(robot: Robot) -> cs.Function:
-    """regressor(q[nq], qd[nv], qdd[nv]) -> Y[nv x 10 nv]
+    """regressor(q[nq], q_dot[nv], q_ddot[nv]) -> Y[nv x 10 nv]
     (pinocchio.computeJointTorqueRegressor)."""
-    q, qd, qdd = robot_symbols(robot, "q", "qd", "qdd")
-    Y = torque_regressor(SymbolicRobot(robot, q), qd, qdd)
-    return make_function("regressor", {"q": q, "qd": qd, "qdd": qdd}, {"Y": Y})
+    q, q_dot, q_ddot = robot_symbols(robot, "q", "q_dot", "q_ddot")
+    Y = torque_regressor(SymbolicRobot(robot, q), q_dot, q_ddot)
+    return make_function("regressor", {"q": q, "q_dot": q_dot, "q_ddot": q_ddot}, {"Y": Y})
 
 
 DERIVATIONS = {
@@ -467,8 +467,8 @@ DERIVATIONS = {
 PORTS = {
     "q": Port("rad|m", "q", "", "joint configuration, Pinocchio layout (nq; cos, sin per "
               "continuous joint)"),
-    "qd": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
-    "qdd": Port("rad/s^2|m/s^2", "q̈", "", "joint acceleration (nv)"),
+    "q_dot": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
+    "q_ddot": Port("rad/s^2|m/s^2", "q̈", "", "joint acceleration (nv)"),
     "tau": Port("N m|N", "τ", "τ = M q̈ + h", "joint torque/force (nv)"),
     "M": Port("kg m^2|kg", "M(q)", "", "joint-space inertia matrix, symmetric positive definite"),
     "h": Port("N m|N", "h(q, q̇)", "h = C q̇ + g", "nonlinear effects (Coriolis, centrifugal, "
@@ -478,10 +478,10 @@ PORTS = {
                 "operational frame in the world, [[R, p], [0, 1]]"),
     "J": Port("m/rad|1", "J(q)", "", "frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear "
               "velocity of the frame origin, angular velocity (world axes)"),
-    "Jdot_qd": Port("m/s^2, rad/s^2", "J̇ q̇", "", "time variation of J times qd: classical "
-                    "acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED"),
+    "J_dot_q_dot": Port("m/s^2, rad/s^2", "J̇ q̇", "", "time variation of J times q_dot: classical "
+                    "acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED"),
     "C": Port("N m s|N s", "C(q, q̇)", "Ṁ − 2C skew", "Coriolis matrix, Christoffel form"),
-    "Mdot": Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along qd"),
+    "M_dot": Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along q_dot"),
     "X": Port("m, rad", "X = [x; γ]", "001 Sec. 2", "frame position (world) and roll-pitch-yaw "
               "angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1)"),
     "P": Port("1", "P", "Y = P Ẋ", "maps Xdot to the frame twist [v; w] (world axes)"),

@@ -1,7 +1,7 @@
 """hybridgen.runtime: compile, load and call generated C from Python.
 
 ``load(folder)`` builds a task folder with the system C compiler (cached by the sources' hash)
-and returns a ``GeneratedModule``; ``module["dynamics"](q=..., qd=...)`` evaluates one input,
+and returns a ``GeneratedModule``; ``module["dynamics"](q=..., q_dot=...)`` evaluates one input,
 ``.batch(...)`` K stacked inputs with the loop in C.
 """
 

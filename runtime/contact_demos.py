@@ -80,7 +80,7 @@ def rod_scenario(
     A = B = 1 with ``unit_metrics`` (any SPD pair gives (24), (25)). The reciprocity monitor
     (Figs. 6-7) supervises the contacts: once |theta^T Omega_f(Lambda_0o) f_meas| exceeds
     ``monitor_threshold`` (W) a contact is taken as lost and the force commands are dropped
-    (f_cu = 0), which keeps the arm from pushing into empty space.
+    (f_c_u = 0), which keeps the arm from pushing into empty space.
     ``target_offset`` (m, world) shifts the desired position, e.g. into a face, as a wrong
     estimate of the environment's geometry would: the motion command then has components
     along N, which the filter Omega_m(B) must remove.
@@ -88,7 +88,7 @@ def rod_scenario(
     applies Eq. (21) to the unfiltered commands (no Omega_m(B), Omega_f(A)); a different
     ``controller_module`` (e.g. derived without the rod) gives the controller a wrong Lambda.
     Logged: pose error, plant contact forces alpha vs alpha_d and alpha_meas, the residuals
-    |thetadot' - Omega_m(B) thetadot'_u| / |.| and |f_c - Omega_f(A) f_cu| / |.| at every
+    |thetadot' - Omega_m(B) thetadot'_u| / |.| and |f_c - Omega_f(A) f_c_u| / |.| at every
     sample (exact instantaneous plant dynamics), the powers of Figs. 6-7, and the gaps.
     """
     ctrl = controller_module or module
@@ -101,7 +101,7 @@ def rod_scenario(
                 for i, (p, n) in enumerate(zip(contact.positions, contact.normals, strict=True))]
     state0 = PlantState(PANDA_READY.copy(), np.zeros(7))
     plant = ContactPlant(task.robot.model, task.robot.frame, vertices, state0, environment)
-    oMf0 = module["dynamics"](q=state0.q, qd=state0.v)["oMf"]
+    oMf0 = module["dynamics"](q=state0.q, q_dot=state0.v)["oMf"]
     n1, n2 = contact.normals[0], contact.normals[1]
     slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
     rod_axis = oMf0[:3, 1]
@@ -129,15 +129,15 @@ def rod_scenario(
         v_e = env.v_e(x.sd) if env else zeros6
         Phi_e = env.Phi_e() if env else zeros66
         b_e = env.b_e(t, x.s, x.sd) if env else zeros6
-        c = ctrl["contact"](q=x.q, qd=x.v, v_e=v_e)
-        cd = ctrl["contact_dynamics"](q=x.q, qd=x.v, f=zeros6, N=c["N"], T=c["T"],
-                                      Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e, b_e=b_e)
+        c = ctrl["contact"](q=x.q, q_dot=x.v, v_e=v_e)
+        cd = ctrl["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, N=c["N"], T=c["T"],
+                                      T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e, b_e=b_e)
         L0 = cd["Lambda_0"]
-        kinematics = module["dynamics"](q=x.q, qd=x.v)
+        kinematics = module["dynamics"](q=x.q, q_dot=x.v)
         oMf = kinematics["oMf"]
         p_d, R_d, v_d, a_d = desired(t, x.s)
         e = _pose_error(p_d, R_d, oMf)
-        theta_dot_u = a_d + kd * (v_d - c["theta"]) + kp * e - c["Tdot_beta"]
+        theta_dot_prime_u = a_d + kd * (v_d - c["theta"]) + kp * e - c["T_dot_beta"]
         alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * t), 8.0])
         L0o = object_inertia(payload, oMf[:3, :3])
         if "dyn" in last:  # the wrist sensor reads the previous sample's wrench
@@ -149,25 +149,25 @@ def rod_scenario(
                                 k_i=np.full(2, 5.0), dt=np.array([dt]))
         z = fl["z_next"]
         tripped = tripped or abs(fl["power_projected"].item()) > monitor_threshold
-        f_cu = np.zeros(6) if tripped else fl["f_cu"]
+        f_c_u = np.zeros(6) if tripped else fl["f_c_u"]
         out = ctrl["decoupled_control"](
-            q=x.q, qd=x.v, N=c["N"], T=c["T"], Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e,
+            q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e,
             b_e=b_e, A=np.eye(6) if unit_metrics else L0,
-            B=np.eye(6) if unit_metrics else np.linalg.inv(L0), theta_dot_u=theta_dot_u,
-            f_cu=f_cu,
+            B=np.eye(6) if unit_metrics else np.linalg.inv(L0), theta_dot_prime_u=theta_dot_prime_u,
+            f_c_u=f_c_u,
             tau_0=-5.0 * x.v)
         tau = out["tau"]
         if not filtered:
-            f = (L0 @ (theta_dot_u + Phi_e @ f_cu + c["Tdot_beta"] + b_e) + f_cu + cd["mu_p"])
+            f = (L0 @ (theta_dot_prime_u + Phi_e @ f_c_u + c["T_dot_beta"] + b_e) + f_c_u + cd["mu_p"])
             tau = kinematics["J"].T @ f
         dyn = plant.solve(t, x, tau, stabilize=False)
         a_e = environment.w * dyn.sdd if environment else zeros6
-        theta_dot_prime = dyn.frame_acceleration - a_e - c["Tdot_beta"]
+        theta_dot_prime = dyn.frame_acceleration - a_e - c["T_dot_beta"]
         last["dyn"] = dyn
         log.add(t=t, pose_error=np.linalg.norm(e[:3]), orientation_error=np.linalg.norm(e[3:]),
                 alpha=dyn.alpha, alpha_d=alpha_d, alpha_meas=fl["alpha_meas"],
-                motion_residual=_relative(theta_dot_prime, out["theta_dot_comm"]),
-                force_residual=_relative(dyn.f_c, out["f_ccomm"]),
+                motion_residual=_relative(theta_dot_prime, out["theta_dot_prime_cmd"]),
+                force_residual=_relative(dyn.f_c, out["f_c_cmd"]),
                 power=fl["power"].item(), power_projected=fl["power_projected"].item(),
                 power_end_effector=float((c["theta"] + v_e) @ (c["N"] @ fl["alpha_meas"])),
                 gap=np.abs(plant.gaps(t, x)).max() if plant.active(t) else 0.0,
@@ -200,7 +200,7 @@ def push_scenario(
     vertices = [Vertex(p, n) for p, n in zip(contact.positions, contact.normals, strict=True)]
     state0 = PlantState(PANDA_READY.copy(), np.zeros(7))
     plant = ContactPlant(task.robot.model, task.robot.frame, vertices, state0, environment)
-    oMf0 = module["dynamics"](q=state0.q, qd=state0.v)["oMf"]
+    oMf0 = module["dynamics"](q=state0.q, q_dot=state0.v)["oMf"]
     normal = contact.normals[0]
     slide = np.cross(normal, [0.0, 1.0, 0.0])
     slide /= np.linalg.norm(slide)
@@ -212,16 +212,16 @@ def push_scenario(
 
     def controller(t: float, x: PlantState) -> np.ndarray:
         nonlocal integral
-        c = module["contact"](q=x.q, qd=x.v, v_e=zeros6)  # the plate's motion is unknown
+        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)  # the plate's motion is unknown
         S1, T2 = c["T"], c["N"].reshape(6, -1)
-        oMf = module["dynamics"](q=x.q, qd=x.v)["oMf"]
+        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
         sn, cn = np.sin(w * t), np.cos(w * t)
         p_d = oMf0[:3, 3] + slide * amp * sn
         v_d = np.concatenate([slide * amp * w * cn, zeros6[:3]])
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
         e = _pose_error(p_d, oMf0[:3, :3], oMf)
         a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
-        probe = module["unknown_env_control"](q=x.q, qd=x.v, S1=S1, T2=T2,
+        probe = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2,
                                               u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
                                               tau_0=np.zeros(7))
         u_m = probe["T1"].T @ a_cmd
@@ -229,7 +229,7 @@ def push_scenario(
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
             integral += dt * (f_d - last["alpha"])
         u_f = np.array([f_d + force_gain * integral])
-        out = module["unknown_env_control"](q=x.q, qd=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
+        out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
                                             tau_0=-5.0 * x.v)
         dyn = plant.solve(t, x, out["tau"], stabilize=False)
         last["alpha"] = float(dyn.alpha[0])
@@ -276,7 +276,7 @@ def plot_rod(logs: dict[str, Log], path: str | Path, title: str) -> Path:
         ax.legend(loc="upper right")
         ax = axes[2, col]
         ax.semilogy(t, log["motion_residual"] + 1e-17, label="|θ̇' − Ω_m θ̇'_u| / |.|  (24)")
-        ax.semilogy(t, log["force_residual"] + 1e-17, label="|f_c − Ω_f f_cu| / |.|  (25)")
+        ax.semilogy(t, log["force_residual"] + 1e-17, label="|f_c − Ω_f f_c_u| / |.|  (25)")
         ax.set_ylabel("decoupling residual")
         ax.legend(loc="upper right")
         ax = axes[3, col]

@@ -5,10 +5,10 @@ environment body through face-vertex contacts (``Vertex``: a vertex fixed to the
 frame on a face fixed to the environment, 000 Fig. 1). The environment body is either fixed or
 a rigid fixture on a prismatic mass-spring-damper (``TranslatingEnvironment``). Nothing here
 uses the derived model: each vertex is a Pinocchio frame, its constraint row n^T J_c(q) and
-drift n^T a_c(q, qd, 0) come from ``getFrameJacobian`` and ``getFrameClassicalAcceleration``,
+drift n^T a_c(q, q_dot, 0) come from ``getFrameJacobian`` and ``getFrameClassicalAcceleration``,
 and the constrained dynamics is the KKT system
 
-    [ M     0      Jn^T ] [qdd  ]   [ tau - h                     ]
+    [ M     0      Jn^T ] [q_ddot  ]   [ tau - h                     ]
     [ 0     m_e   -w^T  ] [sdd  ] = [ F(t) - k s - c sd           ]
     [ Jn   -w      0    ] [alpha]   [ -drift - 2 zeta w_b gd - w_b^2 g ]
 
@@ -83,11 +83,11 @@ class PlantState:
 
 @dataclass(frozen=True)
 class Dynamics:
-    """Instantaneous constrained dynamics: qdd, sdd, contact force magnitudes alpha (one per
+    """Instantaneous constrained dynamics: q_ddot, sdd, contact force magnitudes alpha (one per
     vertex, 0 when released), the contact wrench f_c (6, LWA at the operational frame) and the
-    operational frame's classical acceleration thetadot = J qdd + J'qd."""
+    operational frame's classical acceleration thetadot = J q_ddot + J'q_dot."""
 
-    qdd: np.ndarray
+    q_ddot: np.ndarray
     sdd: float
     alpha: np.ndarray
     f_c: np.ndarray
@@ -188,7 +188,7 @@ class ContactPlant:
             gd = Jn @ v - w * state.sd
             rhs[nv + ne:] -= 2.0 * self.baumgarte * gd + self.baumgarte ** 2 * self._gaps(t, state)
         x = np.linalg.solve(K, rhs)
-        qdd, sdd = x[:nv], (float(x[nv]) if env else 0.0)
+        q_ddot, sdd = x[:nv], (float(x[nv]) if env else 0.0)
         alpha = np.zeros(len(self.vertices))
         alpha[active] = x[nv + ne:]
         o = data.oMf[self.frame_id].translation
@@ -199,14 +199,14 @@ class ContactPlant:
         J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         a0 = pin.getFrameClassicalAcceleration(model, data, self.frame_id,
                                                pin.LOCAL_WORLD_ALIGNED).vector
-        return Dynamics(qdd, sdd, alpha, f_c, J @ qdd + a0)
+        return Dynamics(q_ddot, sdd, alpha, f_c, J @ q_ddot + a0)
 
     def step(self, t: float, state: PlantState, tau: np.ndarray, dt: float) -> PlantState:
         """One RK4 step of length dt with tau held constant."""
         def deriv(tk: float, x: PlantState) -> np.ndarray:
-            """(qd, qdd, sd, sdd) stacked: 2 nv + 2 entries."""
+            """(q_dot, q_ddot, sd, sdd) stacked: 2 nv + 2 entries."""
             dyn = self.solve(tk, x, tau)
-            return np.concatenate([x.v, dyn.qdd, [x.sd, dyn.sdd]])
+            return np.concatenate([x.v, dyn.q_ddot, [x.sd, dyn.sdd]])
 
         nv = self.model.nv
 

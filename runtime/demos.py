@@ -2,7 +2,7 @@
 generated code against Pinocchio plants, saved as plots.
 
 ``computed_torque``: joint-space computed-torque tracking with the generated
-``inverse_dynamics``, tau = ID(q, qd, qdd_d + K_d (qd_d - qd) + K_p (q_d - q)). With an exact
+``inverse_dynamics``, tau = ID(q, q_dot, qdd_d + K_d (qd_d - q_dot) + K_p (q_d - q)). With an exact
 model the error obeys e'' + K_d e' + K_p e = 0 per joint; with K_p = w^2, K_d = 2 w (critical
 damping) it decays as (1 + w t) e^{-w t}, which the demo compares with the simulation.
 """
@@ -44,10 +44,10 @@ def computed_torque(module: GeneratedModule, plant: PinocchioPlant, omega: float
 
     kp, kd = omega**2, 2.0 * omega
 
-    def controller(t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+    def controller(t: float, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
         q_d, qd_d, qdd_d = reference(t)
-        qdd = qdd_d + kd * (qd_d - qd) + kp * (q_d - q)
-        return inverse_dynamics(q=q, qd=qd, qdd=qdd)["tau"]
+        q_ddot = qdd_d + kd * (qd_d - q_dot) + kp * (q_d - q)
+        return inverse_dynamics(q=q, q_dot=q_dot, q_ddot=q_ddot)["tau"]
 
     q_d0, qd_d0, _ = reference(0.0)
     result = simulate(plant, controller, q_d0 - initial_error, qd_d0, dt, duration)

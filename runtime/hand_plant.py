@@ -6,7 +6,7 @@ grasp's mass and inertia, frames at the contact points and at the tool point). F
 to their contact points (3 constraints each, the contact forces f_c are free: the friction
 cones are checked, not imposed) and the tool point stays on the plane n . (p - p0) = 0:
 
-    [ M_h    0       J_h^T    0     ] [qdd ]   [ tau - h_h                  ]
+    [ M_h    0       J_h^T    0     ] [q_ddot ]   [ tau - h_h                  ]
     [ 0      M_o    -J_oc^T   J_sn^T] [vdo ] = [ -h_o                       ]
     [ J_h   -J_oc    0        0     ] [f_c ]   [ a_oc - a_h - stabilisation ]
     [ 0      J_sn    0        0     ] [f_s ]   [ -n . a_s - stabilisation   ]
@@ -39,7 +39,7 @@ class HandState:
 
 @dataclass(frozen=True)
 class HandDynamics:
-    qdd: np.ndarray
+    q_ddot: np.ndarray
     vdo: np.ndarray
     f_c: np.ndarray   # 3m, fingertips on the object (world axes)
     f_s: float        # tool on the plane along n
@@ -125,7 +125,7 @@ class HandPlant:
 
         def deriv(x: HandState) -> np.ndarray:
             dyn = self.solve(x, tau)
-            return np.concatenate([x.v, dyn.qdd, x.vo, dyn.vdo])
+            return np.concatenate([x.v, dyn.q_ddot, x.vo, dyn.vdo])
 
         def advance(kk: np.ndarray, h: float) -> HandState:
             a, b = 2 * n_h, 2 * n_h + n_o

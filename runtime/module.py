@@ -2,8 +2,8 @@
 calls, the compiled call path of ``runtime.fastcall``).
 
     mod = load("generated/panda")
-    out = mod["dynamics"](q=q, qd=qd)           # dict of numpy arrays, shaped as the manifest
-    outs = mod["dynamics"].batch(q=Q, qd=QD)    # K stacked inputs, the loop runs in C
+    out = mod["dynamics"](q=q, q_dot=q_dot)           # dict of numpy arrays, shaped as the manifest
+    outs = mod["dynamics"].batch(q=Q, q_dot=QD)    # K stacked inputs, the loop runs in C
 
 A call goes straight to the typed C entry point ``<task>_<fn>_eval`` (no CasADi evaluator in
 between): inputs are validated and copied into one preallocated buffer laid out as the C

@@ -40,7 +40,7 @@ def zero_order_hold(step: Callable[[float, S, np.ndarray], S],
 
 @dataclass
 class PinocchioPlant:
-    """Fixed-base rigid-body plant: qdd = ABA(q, qd, tau) (joint torques tau, nv)."""
+    """Fixed-base rigid-body plant: q_ddot = ABA(q, q_dot, tau) (joint torques tau, nv)."""
 
     model: pin.Model
     data: pin.Data = field(init=False)
@@ -71,19 +71,19 @@ class PinocchioPlant:
 
 @dataclass(frozen=True)
 class SimulationResult:
-    """Samples k = 0..N: time t[k], state q[k], qd[k], and the torque tau[k] applied on
+    """Samples k = 0..N: time t[k], state q[k], q_dot[k], and the torque tau[k] applied on
     [t[k], t[k+1]) (the last row repeats the last torque)."""
 
     t: np.ndarray
     q: np.ndarray
-    qd: np.ndarray
+    q_dot: np.ndarray
     tau: np.ndarray
 
 
 def simulate(plant: PinocchioPlant, controller: Controller, q0: np.ndarray, qd0: np.ndarray,
              dt: float, duration: float) -> SimulationResult:
-    """Run ``controller(t, q, qd) -> tau`` against ``plant`` at sample time ``dt``
-    (``zero_order_hold`` on the state (q, qd))."""
+    """Run ``controller(t, q, q_dot) -> tau`` against ``plant`` at sample time ``dt``
+    (``zero_order_hold`` on the state (q, q_dot))."""
     taus: list[np.ndarray] = []
 
     def sampled(t: float, x: tuple[np.ndarray, np.ndarray]) -> np.ndarray:

@@ -76,21 +76,21 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
 
     def controller(t: float, x: SurfaceState) -> np.ndarray:
         nonlocal z, u_prev
-        u_d, ud_d, udd_d, lambda_d = trajectory(t)
+        u_d, u_dot_d, u_ddot_d, lambda_d = trajectory(t)
         if "wrench" in last:  # the sensor reads the previous sample's wrench
             f_meas = last["wrench"]
         else:  # at rest before t = 0, holding lambda_d + k_f z0
             _, _, _, P_T = plant.kinematics(x.q, x.v)
             f_meas = np.linalg.solve(P_T, plant.B(x.u) @ (lambda_d + k_f * z))
         extra = {"u_guess": u_prev} if gauss_newton else {}
-        out = fn(q=x.q, qd=x.v, **extra, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
+        out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
                  f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
                  k_f=np.array([k_f]), dt=np.array([dt]))
         z, u_prev = out["z_next"], out["u"]
         dyn = plant.solve(x, out["tau"], stabilize=False)
         last["wrench"] = dyn.wrench
-        e_rd = ud_d - out["u_dot"]
-        commanded = udd_d + k_v * e_rd + k_p * out["e_r"]
+        e_rd = u_dot_d - out["u_dot"]
+        commanded = u_ddot_d + k_v * e_rd + k_p * out["e_r"]
         log.add(t=t, e_r=out["e_r"], e_rd=e_rd, e_f=out["e_f"], lam=dyn.lam, lambda_d=lambda_d,
                 surface_error=float(np.linalg.norm(plant.error(x))),
                 u_true=x.u, u_meas=out["u"], residual=out["residual"].item(),
@@ -196,11 +196,11 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
 
     def controller(t: float, x: HandState) -> np.ndarray:
         nonlocal z
-        u_d, ud_d, udd_d, lambda_d = trajectory(t)
+        u_d, u_dot_d, u_ddot_d, lambda_d = trajectory(t)
         f_s = last.get("f_s", float((lambda_d + k_f * z)[0]))
         f_meas = np.concatenate([plant.n * f_s, np.zeros(3)])
         extra = {"u_guess": last_u[0]} if gauss_newton else {}
-        out = fn(q=x.q, qd=x.v, **extra, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
+        out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
                  f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
                  k_f=np.array([k_f]), dt=np.array([dt]), mu=np.array([mu]),
                  margin=np.array([margin]), s_max=np.array([s_max]))
@@ -212,12 +212,12 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         u_true = out["u"] if u_exact is None else u_exact
         J_r = tool.J_r(u_true)
         ud_true = np.linalg.lstsq(J_r, J_A @ x.vo, rcond=None)[0]
-        Jr_dot_ud = tool.Jr_dot_ud(u_true, ud_true)
-        udd_true = np.linalg.lstsq(J_r, J_A @ dyn.vdo + JAdot_vo - Jr_dot_ud, rcond=None)[0]
-        commanded = udd_d + k_v * (ud_d - out["u_dot"]) + k_p * out["e_r"]
+        J_r_dot_u_dot = tool.J_r_dot_u_dot(u_true, ud_true)
+        udd_true = np.linalg.lstsq(J_r, J_A @ dyn.vdo + JAdot_vo - J_r_dot_u_dot, rcond=None)[0]
+        commanded = u_ddot_d + k_v * (u_dot_d - out["u_dot"]) + k_p * out["e_r"]
         p_h, J_h, _ = plant.points(plant.hand, plant.hd, x.q, x.v, plant.tips)
         p_c, J_oc, _ = plant.points(plant.obj, plant.od, x.qo, x.vo, plant.contacts)
-        log.add(t=t, e_r=out["e_r"], e_rd=ud_d - out["u_dot"], e_f=out["e_f"], lam=dyn.f_s,
+        log.add(t=t, e_r=out["e_r"], e_rd=u_dot_d - out["u_dot"], e_f=out["e_f"], lam=dyn.f_s,
                 grasp_drift=float(np.abs(J_h @ x.v - J_oc @ x.vo).max()),
                 lambda_d=lambda_d[0], u_true=u_true, u_meas=out["u"],
                 margins=plant.friction_margins(x, dyn.f_c, mu), margins_commanded=out["margins"],

@@ -4,7 +4,7 @@ The plant carries the surface parameters u as massless coordinates and enforces 
 (m equations) with multipliers mu, the generalized force (dual to X) that the robot applies to
 the surface:
 
-    [ M      0     J_A^T ] [qdd]   [ tau - h                              ]
+    [ M      0     J_A^T ] [q_ddot]   [ tau - h                              ]
     [ 0      0    -J_r^T ] [udd] = [ 0                                    ]
     [ J_A   -J_r   0     ] [mu ]   [ J_r' u' - J_A' q' - 2 w de - w^2 e   ]
 
@@ -38,10 +38,10 @@ class SurfaceState:
 
 @dataclass(frozen=True)
 class SurfaceDynamics:
-    """qdd, udd, mu (m: generalized contact force, robot on surface), lambda = B^+ mu and the
+    """q_ddot, udd, mu (m: generalized contact force, robot on surface), lambda = B^+ mu and the
     physical wrench (force for m = 3) w with mu = P^T w."""
 
-    qdd: np.ndarray
+    q_ddot: np.ndarray
     udd: np.ndarray
     mu: np.ndarray
     lam: np.ndarray
@@ -61,11 +61,11 @@ class SurfacePlant:
         self.surface = surface
         u = surface.u
         ud = tuple(sp.Symbol(f"ud_{s.name}", real=True) for s in u)
-        Jr_dot_ud = sum((sp.diff(surface.J_r, uj) * udj for uj, udj in zip(u, ud, strict=True)),
+        J_r_dot_u_dot = sum((sp.diff(surface.J_r, uj) * udj for uj, udj in zip(u, ud, strict=True)),
                         sp.zeros(*surface.J_r.shape)) * sp.Matrix(ud)
         self._phi = sp.lambdify(u, surface.phi, "numpy")
         self._J_r = sp.lambdify(u, surface.J_r, "numpy")
-        self._Jr_dot_ud = sp.lambdify(u + ud, Jr_dot_ud, "numpy")
+        self._Jr_dot_ud = sp.lambdify(u + ud, J_r_dot_u_dot, "numpy")
         self._B = sp.lambdify(u, surface.B, "numpy") if surface.B is not None else None
         self._inverse = (sp.lambdify(surface.X, sp.Matrix(surface.inverse), "numpy")
                          if surface.inverse is not None else None)
@@ -79,7 +79,7 @@ class SurfacePlant:
     def J_r(self, u: np.ndarray) -> np.ndarray:
         return np.asarray(self._J_r(*u), dtype=float).reshape(self.surface.m, self.surface.r)
 
-    def Jr_dot_ud(self, u: np.ndarray, ud: np.ndarray) -> np.ndarray:
+    def J_r_dot_u_dot(self, u: np.ndarray, ud: np.ndarray) -> np.ndarray:
         """J_r' u' (m) at (u, u')."""
         return np.asarray(self._Jr_dot_ud(*u, *ud), dtype=float).reshape(-1)
 
@@ -110,10 +110,10 @@ class SurfacePlant:
         J_A = np.vstack([J[:3], E_inv @ J[3:]])
         rpy_dot = J_A[3:] @ v
         E_dot = pin.rpy.computeRpyJacobianTimeDerivative(rpy, rpy_dot, pin.WORLD)
-        Jdot_qd = np.concatenate([a0[:3], E_inv @ (a0[3:] - E_dot @ rpy_dot)])
+        J_dot_q_dot = np.concatenate([a0[:3], E_inv @ (a0[3:] - E_dot @ rpy_dot)])
         P = np.eye(6)
         P[3:, 3:] = E
-        return np.concatenate([oMf.translation, rpy]), J_A, Jdot_qd, P.T
+        return np.concatenate([oMf.translation, rpy]), J_A, J_dot_q_dot, P.T
 
     def pose_difference(self, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
         """X - Y with the angle differences wrapped to (-pi, pi] (pose surfaces)."""
@@ -151,7 +151,7 @@ class SurfacePlant:
         K[n + r:, n:n + r] = -J_r
         rhs = np.zeros(n + r + m)
         rhs[:n] = tau - h
-        rhs[n + r:] = self.Jr_dot_ud(u, ud) - JAdot_qd
+        rhs[n + r:] = self.J_r_dot_u_dot(u, ud) - JAdot_qd
         if stabilize:
             e = self.pose_difference(X, self.phi(u))
             de = J_A @ v - J_r @ ud
@@ -168,7 +168,7 @@ class SurfacePlant:
 
         def deriv(x: SurfaceState) -> np.ndarray:
             dyn = self.solve(x, tau)
-            return np.concatenate([x.v, dyn.qdd, x.ud, dyn.udd])
+            return np.concatenate([x.v, dyn.q_ddot, x.ud, dyn.udd])
 
         def advance(k: np.ndarray, h: float) -> SurfaceState:
             return SurfaceState(np.asarray(pin.integrate(self.model, state.q, h * k[:n])),

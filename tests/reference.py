@@ -145,7 +145,7 @@ def random_configuration(robot: Robot, rng: np.random.Generator) -> np.ndarray:
 
 
 def random_states(robot: Robot, n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """n seeded random (q, qd, qdd), stacked along axis 0."""
+    """n seeded random (q, q_dot, q_ddot), stacked along axis 0."""
     rng = np.random.default_rng(seed)
     Q = np.array([random_configuration(robot, rng) for _ in range(n)])
     V = rng.standard_normal((n, robot.nv))
@@ -173,7 +173,7 @@ def pinocchio_reference(robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarra
     ref["oMf"] = data.oMf[fid].homogeneous
     ref["J"] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
     pin.computeJointJacobiansTimeVariation(model, data, q, v)
-    ref["Jdot_qd"] = pin.getFrameJacobianTimeVariation(model, data, fid,
+    ref["J_dot_q_dot"] = pin.getFrameJacobianTimeVariation(model, data, fid,
                                                        pin.LOCAL_WORLD_ALIGNED) @ v
     rpy = pin.rpy.matrixToRpy(data.oMf[fid].rotation)
     ref["X"] = np.concatenate([data.oMf[fid].translation, rpy])

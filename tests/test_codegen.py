@@ -127,7 +127,7 @@ def test_manifest_documents_every_port():
     dyn = manifest["functions"]["dynamics"]
     shapes = {p["name"]: p["shape"] for p in dyn["outputs"]}
     assert shapes == {"M": [7, 7], "h": [7], "g": [7], "oMf": [4, 4], "J": [6, 7],
-                      "Jdot_qd": [6]}
+                      "J_dot_q_dot": [6]}
     assert dyn["sx_operations"] > 0
     for fn in manifest["functions"].values():
         for port in fn["inputs"] + fn["outputs"]:

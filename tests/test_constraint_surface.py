@@ -50,7 +50,7 @@ def modules():
 
 def _states(task, rng, count, spread=0.1):
     """Random states on the surface: u near the reference, random rates, q placed by
-    Newton on Pinocchio's kinematics, qd consistent with ud."""
+    Newton on Pinocchio's kinematics, q_dot consistent with ud."""
     plant = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
     q_ref, u_ref = EXAMPLES[task.name]
     out = []
@@ -59,8 +59,8 @@ def _states(task, rng, count, spread=0.1):
         ud = rng.standard_normal(task.surface.r)
         q = plant.place(u, q_ref)
         _, J_A, _, _ = plant.kinematics(q, np.zeros(task.robot.nv))
-        qd = np.linalg.solve(J_A, plant.J_r(u) @ ud)
-        out.append(SurfaceState(q, qd, u, ud))
+        q_dot = np.linalg.solve(J_A, plant.J_r(u) @ ud)
+        out.append(SurfaceState(q, q_dot, u, ud))
     return plant, out
 
 
@@ -83,7 +83,7 @@ def test_surface_function_matches_sympy(name, tasks, modules):
         Jr_m = np.asarray(f_Jr(*(u - eps * ud)), float).reshape(Jr.shape)
         worst = max(worst, rel_err(out["phi"], np.asarray(f_phi(*u), float).ravel()),
                     rel_err(Jr, np.asarray(f_Jr(*u), float).reshape(Jr.shape)))
-        assert rel_err(out["Jr_dot_ud"], (Jr_p - Jr_m) @ ud / (2 * eps)) < 1e-7
+        assert rel_err(out["J_r_dot_u_dot"], (Jr_p - Jr_m) @ ud / (2 * eps)) < 1e-7
         assert np.abs(Jr.T @ B).max() < 1e-12
         assert np.allclose(np.linalg.norm(B, axis=0), 1.0, atol=1e-12)
     record_error(name, "phi, J_r vs sympy", worst, 50)
@@ -96,10 +96,10 @@ def test_surface_coordinates_from_the_measured_pose(name, tasks, modules):
     _, states = _states(task, np.random.default_rng(2), 30)
     worst = 0.0
     for s in states:
-        out = module["surface_coordinates"](q=s.q, qd=s.v)
+        out = module["surface_coordinates"](q=s.q, q_dot=s.v)
         worst = max(worst, rel_err(out["u"], s.u), rel_err(out["u_dot"], s.ud))
         assert out["residual"].item() < 1e-10
-    record_error(name, "u, u_dot from q, qd", worst, 30)
+    record_error(name, "u, u_dot from q, q_dot", worst, 30)
     assert worst < 1e-10
 
 
@@ -112,7 +112,7 @@ def test_surface_dynamics_15_matches_the_plant(name, tasks, modules):
     worst = 0.0
     for s in states:
         tau = 20 * rng.standard_normal(task.robot.nv)
-        out = module["surface_dynamics"](q=s.q, qd=s.v, u=s.u, u_dot=s.ud, tau=tau)
+        out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.u, u_dot=s.ud, tau=tau)
         dyn = plant.solve(s, tau, stabilize=False)
         worst = max(worst, rel_err(out["u_ddot"], dyn.udd), rel_err(out["lambda"], dyn.lam))
     record_error(name, "(15) u_ddot, lambda vs plant", worst, 30)
@@ -130,17 +130,17 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
     r, k = task.surface.r, task.surface.m - task.surface.r
     worst = 0.0
     for s in states:
-        u_d, ud_d, udd_d = (s.u + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
+        u_d, u_dot_d, u_ddot_d = (s.u + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
                             rng.standard_normal(r))
         lambda_d, z = rng.standard_normal(k), rng.standard_normal(k)
         gains = {"k_p": rng.uniform(10, 200, 1), "k_v": rng.uniform(5, 30, 1),
                  "k_f": rng.uniform(1, 10, 1)}
         f_meas = 10 * rng.standard_normal(6 if task.surface.space == "pose" else 3)
-        out = module["cole_control"](q=s.q, qd=s.v, u_d=u_d, ud_d=ud_d, udd_d=udd_d,
+        out = module["cole_control"](q=s.q, q_dot=s.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
                                      lambda_d=lambda_d, f_meas=f_meas, z=z, dt=np.array([1e-3]),
                                      **gains)
         dyn = plant.solve(s, out["tau"], stabilize=False)
-        commanded = udd_d + gains["k_v"] * (ud_d - s.ud) + gains["k_p"] * (u_d - s.u)
+        commanded = u_ddot_d + gains["k_v"] * (u_dot_d - s.ud) + gains["k_p"] * (u_d - s.u)
         worst = max(worst, rel_err(dyn.udd, commanded),
                     rel_err(dyn.lam, lambda_d + gains["k_f"] * out["z_next"]))
         # lambda from the measured wrench: B^+ P^T f_meas (the generalized force dual to X)
@@ -156,7 +156,7 @@ def test_singular_arm_configuration_gives_status_singular(modules):
     q = np.array([0.0, -1.2, 1.5, -0.3, 0.0, 0.0])
     with pytest.raises(StatusError) as err:
         modules["ur5_sphere"]["cole_control"](
-            q=q, qd=np.zeros(6), u_d=np.zeros(3), ud_d=np.zeros(3), udd_d=np.zeros(3),
+            q=q, q_dot=np.zeros(6), u_d=np.zeros(3), u_dot_d=np.zeros(3), u_ddot_d=np.zeros(3),
             lambda_d=np.zeros(3), f_meas=np.zeros(6), z=np.zeros(3), k_p=np.array([1.0]),
             k_v=np.array([1.0]), k_f=np.array([1.0]), dt=np.array([1e-3]))
     assert err.value.status == -5
@@ -223,8 +223,8 @@ def test_gains_outside_the_stability_region_are_refused(modules, gain):
     """s^2 + k_v s + k_p is Hurwitz and e_f + k_f int e_f = 0 decays only for positive gains;
     the generated wrapper returns STATUS_INVALID_INPUT (zero outputs) and the runtime names the
     input."""
-    args = dict(q=UR5_SPHERE_Q, qd=np.zeros(6), u_d=np.zeros(3), ud_d=np.zeros(3),
-                udd_d=np.zeros(3), lambda_d=np.zeros(3), f_meas=np.zeros(6), z=np.zeros(3),
+    args = dict(q=UR5_SPHERE_Q, q_dot=np.zeros(6), u_d=np.zeros(3), u_dot_d=np.zeros(3),
+                u_ddot_d=np.zeros(3), lambda_d=np.zeros(3), f_meas=np.zeros(6), z=np.zeros(3),
                 k_p=np.array([100.0]), k_v=np.array([20.0]), k_f=np.array([5.0]),
                 dt=np.array([1e-3]))
     args[gain] = np.array([0.0])

@@ -76,7 +76,7 @@ def _frame(robot, q):
 @pytest.mark.parametrize("name", CONTACT_TASKS)
 def test_contact_geometry_against_pinocchio(name, tasks, modules):
     """N(q), T(q) from the task's constants (numpy transforms / Pinocchio frames), N^T T = 0,
-    and Tdot_beta: N^T Tdot_beta = -Ndot^T theta with Ndot by central differences."""
+    and T_dot_beta: N^T T_dot_beta = -Ndot^T theta with Ndot by central differences."""
     task, module = tasks[name], modules[name]
     spec, robot = task.contact, task.robot
     rng = np.random.default_rng(7)
@@ -84,7 +84,7 @@ def test_contact_geometry_against_pinocchio(name, tasks, modules):
     for _ in range(30):
         q, v = _near_ready(rng, robot), rng.standard_normal(robot.nv)
         v_e = rng.standard_normal(6)
-        out = module["contact"](q=q, qd=v, v_e=v_e)
+        out = module["contact"](q=q, q_dot=v, v_e=v_e)
         N, T = out["N"].reshape(6, -1), out["T"].reshape(6, -1)
         oMf = _frame(robot, q)
         R, o = oMf.rotation, oMf.translation
@@ -104,12 +104,12 @@ def test_contact_geometry_against_pinocchio(name, tasks, modules):
                                      pin.LOCAL_WORLD_ALIGNED)
         assert rel_err(theta, J @ v - v_e) < 1e-13
         eps = 1e-6
-        Np = module["contact"](q=pin.integrate(robot.model, q, eps * v), qd=v, v_e=v_e)["N"]
-        Nm = module["contact"](q=pin.integrate(robot.model, q, -eps * v), qd=v, v_e=v_e)["N"]
+        Np = module["contact"](q=pin.integrate(robot.model, q, eps * v), q_dot=v, v_e=v_e)["N"]
+        Nm = module["contact"](q=pin.integrate(robot.model, q, -eps * v), q_dot=v, v_e=v_e)["N"]
         Ndot = (Np - Nm).reshape(6, -1) / (2 * eps)
-        worst_b = max(worst_b, rel_err(-N.T @ out["Tdot_beta"], Ndot.T @ theta))
+        worst_b = max(worst_b, rel_err(-N.T @ out["T_dot_beta"], Ndot.T @ theta))
     record_error(name, "N(q), T(q)", worst_n, 30)
-    record_error(name, "Tdot_beta (finite diff.)", worst_b, 30)
+    record_error(name, "T_dot_beta (finite diff.)", worst_b, 30)
     assert worst_n < 1e-13 and worst_b < 1e-7
 
 
@@ -133,17 +133,17 @@ def test_contact_dynamics_match_the_kkt_plant(environment, tasks, modules):
         v_e = env.v_e(state.sd) if env else np.zeros(6)
         Phi_e = env.Phi_e() if env else np.zeros((6, 6))
         b_e = env.b_e(0.0, state.s, state.sd) if env else np.zeros(6)
-        c = module["contact"](q=state.q, qd=state.v, v_e=v_e)
+        c = module["contact"](q=state.q, q_dot=state.v, v_e=v_e)
         f = 20.0 * rng.standard_normal(6)
-        J = module["dynamics"](q=state.q, qd=state.v)["J"]
+        J = module["dynamics"](q=state.q, q_dot=state.v)["J"]
         dyn = plant.solve(0.0, state, J.T @ f, stabilize=False)
-        cd = module["contact_dynamics"](q=state.q, qd=state.v, f=f, N=c["N"], T=c["T"],
-                                        Tdot_beta=c["Tdot_beta"], Phi_e=Phi_e, b_e=b_e)
+        cd = module["contact_dynamics"](q=state.q, q_dot=state.v, f=f, N=c["N"], T=c["T"],
+                                        T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e, b_e=b_e)
         a_e = env.w * dyn.sdd if env else np.zeros(6)
         worst["alpha"] = max(worst["alpha"], rel_err(cd["alpha"], dyn.alpha))
         worst["f_c"] = max(worst["f_c"], rel_err(cd["f_c"], dyn.f_c))
         worst["theta_dot_prime"] = max(worst["theta_dot_prime"], rel_err(
-            cd["theta_dot_prime"], dyn.frame_acceleration - a_e - c["Tdot_beta"]))
+            cd["theta_dot_prime"], dyn.frame_acceleration - a_e - c["T_dot_beta"]))
         worst["(19) = T beta_dot"] = max(worst["(19) = T beta_dot"], rel_err(
             cd["theta_dot_prime"], c["T"] @ cd["beta_dot"]))
     label = "moving" if environment else "fixed"
@@ -155,7 +155,7 @@ def test_contact_dynamics_match_the_kkt_plant(environment, tasks, modules):
 @pytest.mark.parametrize("r", [1, 2, 3, 4, 5])
 def test_contact_dynamics_solve_the_model_for_every_rank(r, rank_modules):
     """For random N of rank r and random SPSD Phi_e of every rank 0..6, the outputs satisfy
-    (13)-(16): Lambda_0 (thetadot' + a_e + Tdot_beta) + mu_p + f_c = f with a_e = Phi_e f_c +
+    (13)-(16): Lambda_0 (thetadot' + a_e + T_dot_beta) + mu_p + f_c = f with a_e = Phi_e f_c +
     b_e, thetadot' = T betadot (15), f_c = N alpha (16); Lambda_0, mu_p against Pinocchio."""
     task, module = rank_modules[r]
     robot = task.robot
@@ -168,7 +168,7 @@ def test_contact_dynamics_solve_the_model_for_every_rank(r, rank_modules):
             N, T = random_contact(rng, r)
             Phi_e, b_e = 0.1 * random_spsd(rng, rank_e), rng.standard_normal(6)
             f, Tdb = 10 * rng.standard_normal(6), rng.standard_normal(6)
-            cd = module["contact_dynamics"](q=q, qd=v, f=f, N=N, T=T, Tdot_beta=Tdb,
+            cd = module["contact_dynamics"](q=q, q_dot=v, f=f, N=N, T=T, T_dot_beta=Tdb,
                                             Phi_e=Phi_e, b_e=b_e)
             L0, mu_p = cd["Lambda_0"], cd["mu_p"]
             f_c, tdp = cd["f_c"], cd["theta_dot_prime"]
@@ -193,7 +193,7 @@ def test_contact_dynamics_solve_the_model_for_every_rank(r, rank_modules):
 @pytest.mark.parametrize("r", [1, 2, 3, 4, 5])
 def test_decoupled_control_gives_24_and_25_for_any_environment(r, rank_modules):
     """Eq. (21) on the generated C, substituted into the generated (17)-(20): thetadot' =
-    Omega_m(B) thetadot'_u and f_c = Omega_f(A) f_cu, for random N, A, B, Phi_e (every rank)."""
+    Omega_m(B) thetadot'_u and f_c = Omega_f(A) f_c_u, for random N, A, B, Phi_e (every rank)."""
     _, module = rank_modules[r]
     rng = np.random.default_rng(600 + r)
     worst = 0.0
@@ -205,16 +205,16 @@ def test_decoupled_control_gives_24_and_25_for_any_environment(r, rank_modules):
             A, B = random_spd(rng, cond=1e2), random_spd(rng, cond=1e2)
             Phi_e, b_e = 0.1 * random_spsd(rng, rank_e), rng.standard_normal(6)
             Tdb, tdu, fcu = (rng.standard_normal(6) for _ in range(3))
-            out = module["decoupled_control"](q=q, qd=v, N=N, T=T, Tdot_beta=Tdb, Phi_e=Phi_e,
-                                              b_e=b_e, A=A, B=B, theta_dot_u=tdu, f_cu=fcu,
+            out = module["decoupled_control"](q=q, q_dot=v, N=N, T=T, T_dot_beta=Tdb, Phi_e=Phi_e,
+                                              b_e=b_e, A=A, B=B, theta_dot_prime_u=tdu, f_c_u=fcu,
                                               tau_0=np.zeros(6))
-            cd = module["contact_dynamics"](q=q, qd=v, f=out["f"], N=N, T=T, Tdot_beta=Tdb,
+            cd = module["contact_dynamics"](q=q, q_dot=v, f=out["f"], N=N, T=T, T_dot_beta=Tdb,
                                             Phi_e=Phi_e, b_e=b_e)
             proj = module["projections"](N=N, T=T, A=A, B=B)
             worst = max(worst, rel_err(cd["theta_dot_prime"], proj["Omega_m"] @ tdu),
                         rel_err(cd["f_c"], proj["Omega_f"] @ fcu),
-                        rel_err(out["theta_dot_comm"], proj["Omega_m"] @ tdu),
-                        rel_err(out["f_ccomm"], proj["Omega_f"] @ fcu))
+                        rel_err(out["theta_dot_prime_cmd"], proj["Omega_m"] @ tdu),
+                        rel_err(out["f_c_cmd"], proj["Omega_f"] @ fcu))
     record_error(f"ur5 r={r}", "decoupling (24), (25)", worst, 42)
     assert worst < 1e-10
 
@@ -228,9 +228,9 @@ def test_null_space_torque_does_not_move_the_frame(tasks, modules):
     rng = np.random.default_rng(9)
     for _ in range(20):
         q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
-        args = dict(q=q, qd=v, N=np.eye(6)[:, :2], T=np.eye(6)[:, 2:], Tdot_beta=np.zeros(6),
+        args = dict(q=q, q_dot=v, N=np.eye(6)[:, :2], T=np.eye(6)[:, 2:], T_dot_beta=np.zeros(6),
                     Phi_e=np.zeros((6, 6)), b_e=np.zeros(6), A=np.eye(6), B=np.eye(6),
-                    theta_dot_u=rng.standard_normal(6), f_cu=rng.standard_normal(6))
+                    theta_dot_prime_u=rng.standard_normal(6), f_c_u=rng.standard_normal(6))
         tau_a = module["decoupled_control"](**args, tau_0=np.zeros(7))["tau"]
         tau_b = module["decoupled_control"](**args, tau_0=10 * rng.standard_normal(7))["tau"]
         J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
@@ -245,9 +245,9 @@ def test_singular_arm_configuration_gives_status_singular(rank_modules):
     q = np.array([0.3, -1.0, 1.2, 0.4, 0.0, 0.7])
     N, T = random_contact(np.random.default_rng(0), 2)
     with pytest.raises(StatusError) as err:
-        module["decoupled_control"](q=q, qd=np.zeros(6), N=N, T=T, Tdot_beta=np.zeros(6),
+        module["decoupled_control"](q=q, q_dot=np.zeros(6), N=N, T=T, T_dot_beta=np.zeros(6),
                                     Phi_e=np.zeros((6, 6)), b_e=np.zeros(6), A=np.eye(6),
-                                    B=np.eye(6), theta_dot_u=np.zeros(6), f_cu=np.zeros(6),
+                                    B=np.eye(6), theta_dot_prime_u=np.zeros(6), f_c_u=np.zeros(6),
                                     tau_0=np.zeros(6))
     assert err.value.status == -5
 
@@ -273,7 +273,7 @@ def test_force_loop_alpha_meas_is_the_same_for_every_generalized_inverse(tasks, 
             assert rel_err(out["alpha_meas"], G @ Omega_f @ f) < 1e-10
         e = alpha_d - out["alpha_meas"]
         assert rel_err(out["z_next"], z + dt * e) < 1e-14
-        assert rel_err(out["f_cu"], N @ (alpha_d + k_p * e + k_i * out["z_next"])) < 1e-12
+        assert rel_err(out["f_c_u"], N @ (alpha_d + k_p * e + k_i * out["z_next"])) < 1e-12
 
 
 # --- closed loop: the rod of Fig. 1 --------------------------------------------------------------
@@ -337,7 +337,7 @@ def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules):
 def test_rod_decoupling_fails_without_filtering(tasks, modules):
     """A target 2 mm inside the first face, filters with A = B = 1: the filtered controller
     still gives (24), (25) to round-off; applying (21) to the unfiltered commands lets the
-    motion controller push on the face (f_c leaves Omega_f(A) f_cu) and the motion follow
+    motion controller push on the face (f_c leaves Omega_f(A) f_c_u) and the motion follow
     Omega_m(Lambda_rel^-1), not Omega_m(B) (Eq. 22)."""
     task, module = tasks["panda_rod"], modules["panda_rod"]
     offset = tuple(-0.002 * task.contact.normals[0])

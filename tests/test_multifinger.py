@@ -119,7 +119,7 @@ def test_grasp_function_against_pinocchio(task, module, plant):
     tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
     worst = 0.0
     for state, u, ud in _consistent_states(task, plant, np.random.default_rng(1), 20):
-        out = module["grasp"](q=state.q, qd=state.v)
+        out = module["grasp"](q=state.q, q_dot=state.v)
         pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.qo)
         oMo = hand_plant.od.oMi[1]
         X, J_A, _, _ = tool.kinematics(state.qo, state.vo)
@@ -135,15 +135,15 @@ def test_grasp_function_against_pinocchio(task, module, plant):
 
 
 def _control(module, state, rng):
-    u_d, ud_d, udd_d = (0.02 * rng.standard_normal(5) for _ in range(3))
+    u_d, u_dot_d, u_ddot_d = (0.02 * rng.standard_normal(5) for _ in range(3))
     lambda_d, z = np.array([0.5]), 0.05 * rng.standard_normal(1)
     f_meas = np.concatenate([rng.standard_normal(3), np.zeros(3)])
     out = module["hand_control"](
-        q=state.q, qd=state.v, u_d=u_d, ud_d=ud_d, udd_d=udd_d, lambda_d=lambda_d,
+        q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
         f_meas=f_meas, z=z, k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
         dt=np.array([1e-3]), mu=np.array([MU]), margin=np.array([MARGIN]),
         s_max=np.array([20.0]))
-    return out, (u_d, ud_d, udd_d, lambda_d)
+    return out, (u_d, u_dot_d, u_ddot_d, lambda_d)
 
 
 def _true_udd(task, plant, state, dyn, u, ud):
@@ -162,9 +162,9 @@ def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
     rng = np.random.default_rng(2)
     worst = worst_f = 0.0
     for state, u, ud in _consistent_states(task, plant, rng, 20):
-        out, (u_d, ud_d, udd_d, lambda_d) = _control(module, state, rng)
+        out, (u_d, u_dot_d, u_ddot_d, lambda_d) = _control(module, state, rng)
         dyn = hand_plant.solve(state, out["tau"], stabilize=False)
-        w = udd_d + K_V * (ud_d - ud) + K_P * (u_d - u)
+        w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
         worst = max(worst, rel_err(_true_udd(task, plant, state, dyn, u, ud), w),
                     rel_err(np.array([dyn.f_s]), lambda_d + K_F * out["z_next"]))
         worst_f = max(worst_f, rel_err(dyn.f_c, out["f_c"]))
@@ -188,9 +188,9 @@ def test_massless_object_law_of_the_paper_misses_with_a_real_pen(task, module, p
     rng = np.random.default_rng(3)
     worst = 0.0
     for state, u, ud in _consistent_states(task, plant, rng, 5):
-        out, (u_d, ud_d, udd_d, _) = _control(paper_module, state, rng)
+        out, (u_d, u_dot_d, u_ddot_d, _) = _control(paper_module, state, rng)
         dyn = hand_plant.solve(state, out["tau"], stabilize=False)
-        w = udd_d + K_V * (ud_d - ud) + K_P * (u_d - u)
+        w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
         worst = max(worst, rel_err(_true_udd(task, plant, state, dyn, u, ud), w))
     assert worst > 1e-2
 
@@ -253,7 +253,7 @@ def test_erratum_45_uses_J_r_and_G_pseudo_inverse(task, module, plant):
     full column rank and G J^-T tau_n = Ubar^T B (lambda_d + k_f z), Eq. (50)."""
     hand_plant, shape = plant
     state, u, ud = _consistent_states(task, plant, np.random.default_rng(4), 1)[0]
-    out = module["grasp"](q=state.q, qd=state.v)
+    out = module["grasp"](q=state.q, q_dot=state.v)
     G, U_bar, J = out["G"], out["U_bar"], out["J_hand"]
     J_r = shape.J_r(u)
     eps = 1e-6
@@ -277,9 +277,9 @@ def test_erratum_28_needs_P_inverse_with_euler_angles(task, module, plant):
     state, _, _ = _consistent_states(task, plant, np.random.default_rng(5), 1)[0]
     eps = 1e-6
     X = [module["grasp"](q=pin.integrate(hand_plant.hand, state.q, s * eps * state.v),
-                         qd=state.v)["X_s"] for s in (1.0, -1.0)]
+                         q_dot=state.v)["X_s"] for s in (1.0, -1.0)]
     Xdot = (X[0] - X[1]) / (2 * eps)
-    out = module["grasp"](q=state.q, qd=state.v)
+    out = module["grasp"](q=state.q, q_dot=state.v)
     assert rel_err(out["U_bar"] @ out["Y"], Xdot) < 1e-7
     U = np.eye(6)
     U[:3, 3:] = out["U_bar"][:3, 3:]  # [[1, -(R c_o)x], [0, 1]]

@@ -66,7 +66,7 @@ def test_dynamics_matches_pinocchio(name, robots, states, references):
     Q, V, _ = states[name]
     fn = R.dynamics_function(robots[name])
     out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
-    for key in ("M", "h", "g", "oMf", "J", "Jdot_qd"):
+    for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
         check(name, key, out[key], [r[key] for r in references[name]])
 
 
@@ -84,7 +84,7 @@ def test_regressor_matches_pinocchio(name, robots, states, references):
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_regressor_times_parameters_is_rnea_with_random_parameters(name, robots, states):
-    """tau = Y pi + armature qdd for random parameters: RNEA with those inertias (Pinocchio)."""
+    """tau = Y pi + armature q_ddot for random parameters: RNEA with those inertias (Pinocchio)."""
     import pinocchio as pin
 
     robot = robots[name]
@@ -104,28 +104,28 @@ def test_regressor_times_parameters_is_rnea_with_random_parameters(name, robots,
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_jdot_qd_matches_finite_difference_of_J(name, robots, states):
-    """J'qd = d/dt J(q(t)) qd, by a central difference of Pinocchio's J along qd."""
+    """J'q_dot = d/dt J(q(t)) q_dot, by a central difference of Pinocchio's J along q_dot."""
     robot = robots[name]
     Q, V, _ = (x[:100] for x in states[name])
     fn = R.dynamics_function(robot)
-    jdot = evaluate(fn, Q, V)[fn.name_out().index("Jdot_qd")]
+    jdot = evaluate(fn, Q, V)[fn.name_out().index("J_dot_q_dot")]
     eps = 1e-6
     refs = []
     for q, v in zip(Q, V, strict=True):
         Jp = frame_jacobian(robot, integrate(robot, q, eps * v))
         Jm = frame_jacobian(robot, integrate(robot, q, -eps * v))
         refs.append((Jp - Jm) / (2 * eps) @ v)
-    check(name, "Jdot_qd (finite diff.)", jdot, refs, tol=1e-7)
+    check(name, "J_dot_q_dot (finite diff.)", jdot, refs, tol=1e-7)
 
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_coriolis_christoffel_properties(name, robots, states, references):
-    """C qd = Pinocchio's C qd; Mdot - 2C skew-symmetric with Mdot by a central difference of
-    Pinocchio's M; Mdot = C + C^T."""
+    """C q_dot = Pinocchio's C q_dot; M_dot - 2C skew-symmetric with M_dot by a central difference of
+    Pinocchio's M; M_dot = C + C^T."""
     robot = robots[name]
     Q, V, _ = states[name]
-    C, Mdot = evaluate(R.coriolis_function(robot), Q, V)
-    check(name, "C qd", np.einsum("kij,kj->ki", C, V), [r["Cqd"] for r in references[name]])
+    C, M_dot = evaluate(R.coriolis_function(robot), Q, V)
+    check(name, "C q_dot", np.einsum("kij,kj->ki", C, V), [r["Cqd"] for r in references[name]])
     eps = 1e-6
     skew, mdot_fd = [], []
     for k in range(100):
@@ -135,9 +135,9 @@ def test_coriolis_christoffel_properties(name, robots, states, references):
         mdot_fd.append(Md)
         N = Md - 2 * C[k]
         skew.append(rel_err(N + N.T, 0 * N) / max(float(np.linalg.norm(N)), 1.0))
-    check(name, "Mdot (finite diff.)", Mdot[:100], mdot_fd, tol=1e-7)
+    check(name, "M_dot (finite diff.)", M_dot[:100], mdot_fd, tol=1e-7)
     worst = max(skew)
-    record_error(name, "Mdot-2C skew", worst, len(skew))
+    record_error(name, "M_dot-2C skew", worst, len(skew))
     assert worst < 1e-7
 
 
@@ -150,14 +150,14 @@ def test_euler_pose_matches_pinocchio_rpy(name, robots, states, references):
     check(name, "X (pose, rpy)", X, [r["X"] for r in refs])
     check(name, "P (rpy rates)", P[:, 3:, 3:], [r["E"] for r in refs])
     assert np.allclose(P[:, :3, :3], np.eye(3)) and not P[:, :3, 3:].any()
-    # Xdot = J_A qd is the time derivative of X: central difference along qd.
+    # Xdot = J_A q_dot is the time derivative of X: central difference along q_dot.
     eps = 1e-6
     fd = []
     for q, v in zip(Q[:100], V[:100], strict=True):
         Xp = evaluate(R.euler_pose_function(robot), integrate(robot, q, eps * v)[None])[0][0]
         Xm = evaluate(R.euler_pose_function(robot), integrate(robot, q, -eps * v)[None])[0][0]
         fd.append((Xp - Xm) / (2 * eps))
-    check(name, "J_A qd (finite diff.)", np.einsum("kij,kj->ki", J_A[:100], V[:100]), fd,
+    check(name, "J_A q_dot (finite diff.)", np.einsum("kij,kj->ki", J_A[:100], V[:100]), fd,
           tol=1e-6)
 
 
@@ -193,7 +193,7 @@ def test_dynamics_at_special_configurations(name, robots):
     fn = R.dynamics_function(robot)
     out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
     refs = [pinocchio_reference(robot, q, v, 0 * v) for q, v in zip(Q, V, strict=True)]
-    for key in ("M", "h", "g", "oMf", "J", "Jdot_qd"):
+    for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
         check(name, f"{key} (special q)", out[key], [r[key] for r in refs])
 
 

@@ -37,7 +37,7 @@ def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
     for fn_name in tasks[name].functions:
         fn = R.DERIVATIONS[fn_name](robot)
         c_fn = modules[name][fn_name]
-        args = {"q": Q, "qd": V, "qdd": A}
+        args = {"q": Q, "q_dot": V, "q_ddot": A}
         inputs = {p: args[p] for p in fn.name_in()}
         batch = c_fn.batch(**inputs)
         worst_casadi = 0.0
@@ -53,9 +53,9 @@ def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
     worst: dict[str, float] = {}
     module = modules[name]
     for k in range(N_STATES):
-        out = module["dynamics"](q=Q[k], qd=V[k])
-        out.update(module["inverse_dynamics"](q=Q[k], qd=V[k], qdd=A[k]))
-        out.update(module["regressor"](q=Q[k], qd=V[k], qdd=A[k]))
+        out = module["dynamics"](q=Q[k], q_dot=V[k])
+        out.update(module["inverse_dynamics"](q=Q[k], q_dot=V[k], q_ddot=A[k]))
+        out.update(module["regressor"](q=Q[k], q_dot=V[k], q_ddot=A[k]))
         ref = pinocchio_reference(robot, Q[k], V[k], A[k])
         for key in out:
             worst[key] = max(worst.get(key, 0.0), rel_err(out[key], ref[key]))
@@ -65,10 +65,10 @@ def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
 
 
 def test_output_shapes_follow_the_manifest(modules):
-    out = modules["panda"]["dynamics"](q=np.zeros(7), qd=np.zeros(7))
+    out = modules["panda"]["dynamics"](q=np.zeros(7), q_dot=np.zeros(7))
     assert {k: v.shape for k, v in out.items()} == {
-        "M": (7, 7), "h": (7,), "g": (7,), "oMf": (4, 4), "J": (6, 7), "Jdot_qd": (6,)}
-    batch = modules["panda"]["dynamics"].batch(q=np.zeros((3, 7)), qd=np.zeros((3, 7)))
+        "M": (7, 7), "h": (7,), "g": (7,), "oMf": (4, 4), "J": (6, 7), "J_dot_q_dot": (6,)}
+    batch = modules["panda"]["dynamics"].batch(q=np.zeros((3, 7)), q_dot=np.zeros((3, 7)))
     assert batch["J"].shape == (3, 6, 7) and batch["h"].shape == (3, 7)
 
 
@@ -77,14 +77,14 @@ def test_column_matrix_is_accepted_for_a_vector_port(modules):
     n-vector the port expects."""
     fn = modules["panda"]["dynamics"]
     q = np.linspace(-1, 1, 7)
-    assert np.array_equal(fn(q=q[:, None], qd=q)["M"], fn(q=q, qd=q)["M"])
+    assert np.array_equal(fn(q=q[:, None], q_dot=q)["M"], fn(q=q, q_dot=q)["M"])
 
 
 def test_outputs_are_copies(modules):
     fn = modules["ur5"]["dynamics"]
-    first = fn(q=np.zeros(6), qd=np.zeros(6))["M"]
+    first = fn(q=np.zeros(6), q_dot=np.zeros(6))["M"]
     kept = first.copy()
-    fn(q=np.ones(6), qd=np.ones(6))
+    fn(q=np.ones(6), q_dot=np.ones(6))
     assert np.array_equal(first, kept)
 
 
@@ -97,7 +97,7 @@ def test_compiled_call_path_is_used_and_equals_the_python_path(modules):
     assert "__call__" not in vars(type(modules["panda"]["dynamics"]))  # the C slot is used
     rng = np.random.default_rng(3)
     cases = [(modules["panda"]["dynamics"], {"q": rng.standard_normal((7, 2))[:, 0],
-                                             "qd": rng.standard_normal(14)[::2]})]
+                                             "q_dot": rng.standard_normal(14)[::2]})]
     rod = load(ROOT / "generated" / "panda_rod")["projections"]
     A, B = rng.standard_normal((2, 6, 6))
     cases.append((rod, {"N": rng.standard_normal((2, 6)).T, "T": rng.standard_normal((6, 4)),
@@ -114,13 +114,13 @@ def test_compiled_call_path_is_used_and_equals_the_python_path(modules):
 @pytest.mark.parametrize(
     ("inputs", "message"),
     [
-        ({"q": np.zeros(6), "qd": np.zeros(7)}, "input 'q' must have shape (7,), got (6,)"),
-        ({"q": np.zeros((1, 7)), "qd": np.zeros(7)}, "got (1, 7)"),
-        ({"q": np.zeros(7)}, "missing ['qd']"),
-        ({"q": np.zeros(7), "qd": np.zeros(7), "qdd": np.zeros(7)}, "unexpected ['qdd']"),
-        ({"q": np.zeros(7, dtype=complex), "qd": np.zeros(7)}, "got dtype complex128"),
-        ({"q": ["a"] * 7, "qd": np.zeros(7)}, "must hold real numbers"),
-        ({"q": np.zeros(7), "qd": np.r_[np.zeros(6), np.inf]}, "'qd' is not finite at index [6]"),
+        ({"q": np.zeros(6), "q_dot": np.zeros(7)}, "input 'q' must have shape (7,), got (6,)"),
+        ({"q": np.zeros((1, 7)), "q_dot": np.zeros(7)}, "got (1, 7)"),
+        ({"q": np.zeros(7)}, "missing ['q_dot']"),
+        ({"q": np.zeros(7), "q_dot": np.zeros(7), "q_ddot": np.zeros(7)}, "unexpected ['q_ddot']"),
+        ({"q": np.zeros(7, dtype=complex), "q_dot": np.zeros(7)}, "got dtype complex128"),
+        ({"q": ["a"] * 7, "q_dot": np.zeros(7)}, "must hold real numbers"),
+        ({"q": np.zeros(7), "q_dot": np.r_[np.zeros(6), np.inf]}, "'q_dot' is not finite at index [6]"),
     ],
 )
 def test_bad_inputs_raise_naming_the_input(modules, inputs, message, compiled):
@@ -132,14 +132,14 @@ def test_bad_inputs_raise_naming_the_input(modules, inputs, message, compiled):
 
 def test_batch_errors(modules):
     fn = modules["panda"]["dynamics"]
-    with pytest.raises(InputError, match="'qd' has 4 rows, earlier inputs 3"):
-        fn.batch(q=np.zeros((3, 7)), qd=np.zeros((4, 7)))
+    with pytest.raises(InputError, match="'q_dot' has 4 rows, earlier inputs 3"):
+        fn.batch(q=np.zeros((3, 7)), q_dot=np.zeros((4, 7)))
     with pytest.raises(InputError, match=r"shape \('K', 7\)"):
-        fn.batch(q=np.zeros(7), qd=np.zeros(7))
+        fn.batch(q=np.zeros(7), q_dot=np.zeros(7))
     Q = np.zeros((5, 7))
     Q[3, 2] = np.nan
     with pytest.raises(InputError, match=r"'q' is not finite at index \[3, 2\]"):
-        fn.batch(q=Q, qd=np.zeros((5, 7)))
+        fn.batch(q=Q, q_dot=np.zeros((5, 7)))
 
 
 def _raw_call(module, fn_name, values: np.ndarray):
@@ -164,19 +164,19 @@ def test_c_refuses_nonfinite_input_with_zero_outputs(modules, bad):
 
 
 def test_c_reports_nonfinite_output(modules):
-    """A finite input whose result overflows (qd^2 terms at qd = 1e200) gives NONFINITE_OUTPUT
+    """A finite input whose result overflows (q_dot^2 terms at q_dot = 1e200) gives NONFINITE_OUTPUT
     and zero outputs in C, and a StatusError naming the status in Python."""
     values = np.concatenate([np.zeros(7), np.full(7, 1e200), np.zeros(7)])
     status, out = _raw_call(modules["panda"], "inverse_dynamics", values)
     assert status == -3
     assert np.all(out == 0.0)
     with pytest.raises(StatusError) as err:
-        modules["panda"]["inverse_dynamics"](q=np.zeros(7), qd=np.full(7, 1e200), qdd=np.zeros(7))
+        modules["panda"]["inverse_dynamics"](q=np.zeros(7), q_dot=np.full(7, 1e200), q_ddot=np.zeros(7))
     assert "status -3 (NONFINITE_OUTPUT)" in str(err.value) and err.value.status == -3
     with pytest.raises(StatusError, match=r"batch element 1\): status -3"):
         modules["panda"]["inverse_dynamics"].batch(
-            q=np.zeros((2, 7)), qd=np.array([np.zeros(7), np.full(7, 1e200)]),
-            qdd=np.zeros((2, 7)))
+            q=np.zeros((2, 7)), q_dot=np.array([np.zeros(7), np.full(7, 1e200)]),
+            q_ddot=np.zeros((2, 7)))
 
 
 def test_null_pointers_are_refused(modules):

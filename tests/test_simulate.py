@@ -27,7 +27,7 @@ def test_passive_plant_conserves_energy():
 
     res = simulate(plant, lambda t, q, v: np.zeros(2), np.array([1.0, -0.5]), np.zeros(2),
                    1e-3, 2.0)
-    e = np.array([energy(q, v) for q, v in zip(res.q, res.qd, strict=True)])
+    e = np.array([energy(q, v) for q, v in zip(res.q, res.q_dot, strict=True)])
     # RK4 at 1 kHz: measured drift 2.5e-6 over 2 s; explicit Euler would drift ~1e-2.
     assert np.ptp(e) / abs(e[0]) < 1e-5
     assert np.ptp(res.q[:, 0]) > 1.0  # it did swing

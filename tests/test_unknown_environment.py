@@ -85,7 +85,7 @@ def test_contact_force_12_matches_the_full_solve(d, rank_modules):
 
 @pytest.mark.parametrize("d", RANKS)
 def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
-    """Same q, qd, u_m, u_f; random Phi^e of every rank and random b^e, b^c: a1^r = u_m and
+    """Same q, q_dot, u_m, u_f; random Phi^e of every rank and random b^e, b^c: a1^r = u_m and
     f2^c + (Phi22^r)^-1 a2^r = u_f to 1e-9, while f2^c and a2^r themselves change."""
     task, module = rank_modules[d]
     robot = task.robot
@@ -99,7 +99,7 @@ def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
             continue
         T2, S1 = random_contact(rng, d)
         u_m, u_f = rng.standard_normal(6 - d), rng.standard_normal(d)
-        out = module["unknown_env_control"](q=q, qd=v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
+        out = module["unknown_env_control"](q=q, q_dot=v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
                                             tau_0=np.zeros(6))
         Phi_r, b_r, f_r = out["Phi_r"], out["b_r"], out["f_r"]
         T1, S2 = out["T1"].reshape(6, -1), out["S2"].reshape(6, -1)

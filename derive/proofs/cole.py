@@ -27,11 +27,11 @@ import sympy as sp
 @dataclass(frozen=True)
 class Robot2:
     q: sp.Matrix
-    qd: sp.Matrix
+    q_dot: sp.Matrix
     M: sp.Matrix
     N: sp.Matrix
     J: sp.Matrix
-    Jdot_qd: sp.Matrix
+    J_dot_q_dot: sp.Matrix
 
 
 @dataclass(frozen=True)
@@ -39,7 +39,7 @@ class Surface:
     u: sp.Matrix
     ud: sp.Matrix
     J_r: sp.Matrix
-    Jr_dot_ud: sp.Matrix
+    J_r_dot_u_dot: sp.Matrix
     B: sp.Matrix
 
 
@@ -47,17 +47,17 @@ def planar_2r() -> Robot2:
     """Point masses m1, m2 at the ends of links l1, l2; gravity g along -y."""
     q1, q2, qd1, qd2 = sp.symbols("q1 q2 qd1 qd2", real=True)
     m1, m2, l1, l2, g = sp.symbols("m1 m2 l1 l2 g", positive=True)
-    q, qd = sp.Matrix([q1, q2]), sp.Matrix([qd1, qd2])
+    q, q_dot = sp.Matrix([q1, q2]), sp.Matrix([qd1, qd2])
     p1 = sp.Matrix([l1 * sp.cos(q1), l1 * sp.sin(q1)])
     p2 = p1 + sp.Matrix([l2 * sp.cos(q1 + q2), l2 * sp.sin(q1 + q2)])
     J1, J2 = p1.jacobian(q), p2.jacobian(q)
     M = (m1 * J1.T * J1 + m2 * J2.T * J2).applyfunc(sp.simplify)
     V = g * (m1 * p1[1] + m2 * p2[1])
-    Mdot = sum((M.diff(qk) * qdk for qk, qdk in zip(q, qd, strict=True)), sp.zeros(2, 2))
-    T = (qd.T * M * qd)[0] / 2
-    N = (Mdot * qd - sp.Matrix([T]).jacobian(q).T + sp.Matrix([V]).jacobian(q).T)
-    Jdot_qd = (J2 * qd).jacobian(q) * qd
-    return Robot2(q, qd, M.applyfunc(sp.simplify), N.applyfunc(sp.simplify), J2, Jdot_qd)
+    M_dot = sum((M.diff(qk) * qdk for qk, qdk in zip(q, q_dot, strict=True)), sp.zeros(2, 2))
+    T = (q_dot.T * M * q_dot)[0] / 2
+    N = (M_dot * q_dot - sp.Matrix([T]).jacobian(q).T + sp.Matrix([V]).jacobian(q).T)
+    J_dot_q_dot = (J2 * q_dot).jacobian(q) * q_dot
+    return Robot2(q, q_dot, M.applyfunc(sp.simplify), N.applyfunc(sp.simplify), J2, J_dot_q_dot)
 
 
 def circle() -> Surface:
@@ -65,8 +65,8 @@ def circle() -> Surface:
     cx, cy = sp.symbols("c_x c_y", real=True)
     phi = sp.Matrix([cx + rho * sp.cos(u), cy + rho * sp.sin(u)])
     J_r = phi.jacobian(sp.Matrix([u]))
-    Jr_dot_ud = (J_r * sp.Matrix([ud])).jacobian(sp.Matrix([u])) * sp.Matrix([ud])
-    return Surface(sp.Matrix([u]), sp.Matrix([ud]), J_r, Jr_dot_ud,
+    J_r_dot_u_dot = (J_r * sp.Matrix([ud])).jacobian(sp.Matrix([u])) * sp.Matrix([ud])
+    return Surface(sp.Matrix([u]), sp.Matrix([ud]), J_r, J_r_dot_u_dot,
                    sp.Matrix([sp.cos(u), sp.sin(u)]))
 
 
@@ -87,8 +87,8 @@ def generic_2() -> tuple[Robot2, Surface]:
 def theorem3(robot: Robot2, surface: Surface) -> dict[str, sp.Matrix]:
     r = surface.u.shape[0]
     k = surface.B.shape[1]
-    u_d, ud_d, udd_d = (sp.Matrix(sp.symbols(f"{n}0:{r}", real=True))
-                        for n in ("u_d", "ud_d", "udd_d"))
+    u_d, u_dot_d, u_ddot_d = (sp.Matrix(sp.symbols(f"{n}0:{r}", real=True))
+                        for n in ("u_d", "u_dot_d", "u_ddot_d"))
     lambda_d = sp.Matrix(sp.symbols(f"lambda_d0:{k}", real=True))
     integral = sp.Matrix(sp.symbols(f"I0:{k}", real=True))
     lam = sp.Matrix(sp.symbols(f"lambda0:{k}", real=True))
@@ -97,15 +97,15 @@ def theorem3(robot: Robot2, surface: Surface) -> dict[str, sp.Matrix]:
     M, J, B = robot.M, robot.J, surface.B
     J_inv = J.inv()
     H = J_inv * surface.J_r                                            # (14)
-    N_cal = M * J_inv * (surface.Jr_dot_ud - robot.Jdot_qd) + robot.N  # (13)
-    e_r, e_rd = u_d - surface.u, ud_d - surface.ud
-    w = udd_d + k_v * e_rd + k_p * e_r
+    N_cal = M * J_inv * (surface.J_r_dot_u_dot - robot.J_dot_q_dot) + robot.N  # (13)
+    e_r, e_rd = u_d - surface.u, u_dot_d - surface.ud
+    w = u_ddot_d + k_v * e_rd + k_p * e_r
     tau_n = J.T * B * (lambda_d + k_f * integral)                     # (20)
     tau = M * H * w + N_cal + tau_n                                    # (24)
     system = sp.Matrix.hstack(M * H, J.T * B)                          # (15), unknowns
     solution = system.LUsolve(tau - N_cal)                             # (u'', lambda)
     residual_15 = M * H * udd + N_cal - tau + J.T * B * lam
-    e_rdd = udd_d - udd
+    e_rdd = u_ddot_d - udd
     return {
         "(19)": (solution[:r, :] - w).applyfunc(sp.simplify),
         "(23)": (solution[r:, :] - (lambda_d + k_f * integral)).applyfunc(sp.simplify),

@@ -52,7 +52,7 @@ def surface_spec(task: Task) -> SurfaceSpec:
 class _Pose:
     """X(q), J = dX/dq (m x nv), J' q' and P^T (maps the LWA wrench to the X-dual force)."""
 
-    def __init__(self, task: Task, q: cs.SX, qd: cs.SX):
+    def __init__(self, task: Task, q: cs.SX, q_dot: cs.SX):
         spec = surface_spec(task)
         sym = SymbolicRobot(task.robot, q)
         oMf = sym.frame_placement()
@@ -66,8 +66,8 @@ class _Pose:
             self.X = oMf.p
             self.J = J6[:3, :]
             self.P_T = cs.SX.eye(3)
-        qdot = cs.mtimes(sym.tangent_map(), qd)
-        self.Jdot_qd = cs.jtimes(cs.mtimes(self.J, qd), q, qdot)
+        qdot = cs.mtimes(sym.tangent_map(), q_dot)
+        self.J_dot_q_dot = cs.jtimes(cs.mtimes(self.J, q_dot), q, qdot)
         self.sym = sym
 
 
@@ -76,9 +76,9 @@ def surface_terms(spec: SurfaceSpec, u: cs.SX, u_dot: cs.SX) -> tuple[cs.SX, ...
     us, uds = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
     phi = matrix_to_casadi(spec.phi, spec.u, us)
     J_r = matrix_to_casadi(spec.J_r, spec.u, us)
-    Jr_dot_ud = cs.jtimes(cs.mtimes(J_r, uds), us, uds)
+    J_r_dot_u_dot = cs.jtimes(cs.mtimes(J_r, uds), us, uds)
     B = householder_complement(J_r) if spec.B is None else matrix_to_casadi(spec.B, spec.u, us)
-    terms = cs.Function("surface_terms", [us, uds], [phi, J_r, Jr_dot_ud, B])
+    terms = cs.Function("surface_terms", [us, uds], [phi, J_r, J_r_dot_u_dot, B])
     return tuple(terms(u, u_dot))
 
 
@@ -117,63 +117,63 @@ def guess_input(task: Task) -> tuple[dict[str, cs.SX], cs.SX | None]:
 
 
 def surface_function(task: Task) -> cs.Function:
-    """surface(u[r], u_dot[r]) -> (phi[m], J_r[m x r], Jr_dot_ud[m], B[m x (m - r)]),
+    """surface(u[r], u_dot[r]) -> (phi[m], J_r[m x r], J_r_dot_u_dot[m], B[m x (m - r)]),
     Eqs. (1), (2), (7), (8)."""
     spec = surface_spec(task)
     u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
-    phi, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
+    phi, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
     return make_function("surface", {"u": u, "u_dot": u_dot},
-                         {"phi": phi, "J_r": J_r, "Jr_dot_ud": Jr_dot_ud, "B": B})
+                         {"phi": phi, "J_r": J_r, "J_r_dot_u_dot": J_r_dot_u_dot, "B": B})
 
 
 def surface_coordinates_function(task: Task) -> cs.Function:
-    """surface_coordinates(q, qd[, u_guess]) -> (u, u_dot, X, residual): u(X(q)),
+    """surface_coordinates(q, q_dot[, u_guess]) -> (u, u_dot, X, residual): u(X(q)),
     u' = (J_r^T J_r)^-1 J_r^T J q' and |X - phi(u)| (0 on the surface)."""
     spec = surface_spec(task)
-    q, qd = robot_symbols(task.robot, "q", "qd")
-    pose = _Pose(task, q, qd)
+    q, q_dot = robot_symbols(task.robot, "q", "q_dot")
+    pose = _Pose(task, q, q_dot)
     extra, u_guess = guess_input(task)
-    u, u_dot, phi, _ = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, qd), u_guess)
-    return make_function("surface_coordinates", {"q": q, "qd": qd, **extra},
+    u, u_dot, phi, _ = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
+    return make_function("surface_coordinates", {"q": q, "q_dot": q_dot, **extra},
                          {"u": u, "u_dot": u_dot, "X": pose.X,
                           "residual": cs.norm_2(pose.X - phi)})
 
 
-def _dynamics_terms(task: Task, pose: _Pose, qd: cs.SX, u: cs.SX, u_dot: cs.SX):
+def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.SX):
     """M, H = J^-1 J_r (14), N_cal (13), B and the pivot of J J^T (J^-1 = J^T (J J^T)^-1)."""
     spec = surface_spec(task)
     sym = pose.sym
     M = sym.crba()
-    N = sym.rnea(qd, None, gravity=True)
-    _, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
+    N = sym.rnea(q_dot, None, gravity=True)
+    _, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
     JJt = Cholesky(cs.mtimes(pose.J, pose.J.T))
 
     def J_inv(x: cs.SX) -> cs.SX:
         return cs.mtimes(pose.J.T, JJt.solve(x))
 
     H = J_inv(J_r)
-    N_cal = cs.mtimes(M, J_inv(Jr_dot_ud - pose.Jdot_qd)) + N
+    N_cal = cs.mtimes(M, J_inv(J_r_dot_u_dot - pose.J_dot_q_dot)) + N
     return M, H, N_cal, B, JJt.pivot_ratio
 
 
 def surface_dynamics_function(task: Task) -> cs.Function:
-    """surface_dynamics(q, qd, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda): Eqs. (13)-(15),
+    """surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda): Eqs. (13)-(15),
     M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m system)."""
     spec = surface_spec(task)
-    q, qd = robot_symbols(task.robot, "q", "qd")
+    q, q_dot = robot_symbols(task.robot, "q", "q_dot")
     u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
     tau = cs.SX.sym("tau", task.robot.nv)
-    pose = _Pose(task, q, qd)
-    M, H, N_cal, B, _ = _dynamics_terms(task, pose, qd, u, u_dot)
+    pose = _Pose(task, q, q_dot)
+    M, H, N_cal, B, _ = _dynamics_terms(task, pose, q_dot, u, u_dot)
     A = cs.horzcat(cs.mtimes(M, H), cs.mtimes(pose.J.T, B))
     x = cs.solve(A, tau - N_cal)
     return make_function("surface_dynamics",
-                         {"q": q, "qd": qd, "u": u, "u_dot": u_dot, "tau": tau},
+                         {"q": q, "q_dot": q_dot, "u": u, "u_dot": u_dot, "tau": tau},
                          {"H": H, "N_cal": N_cal, "u_ddot": x[:spec.r], "lambda": x[spec.r:]})
 
 
 def cole_control_function(task: Task) -> cs.Function:
-    """cole_control(q, qd, [u_guess,] u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt)
+    """cole_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt)
     -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio): Theorem 3, Eq. (24),
 
     tau = M H (u_d'' + k_v e_r' + k_p e_r) + N_cal + J^T B (lambda_d + k_f z_next),
@@ -185,25 +185,25 @@ def cole_control_function(task: Task) -> cs.Function:
     spec = surface_spec(task)
     robot = task.robot
     r, k = spec.r, spec.m - spec.r
-    q, qd = robot_symbols(robot, "q", "qd")
+    q, q_dot = robot_symbols(robot, "q", "q_dot")
     extra, u_guess = guess_input(task)
-    u_d, ud_d, udd_d = (cs.SX.sym(n, r) for n in ("u_d", "ud_d", "udd_d"))
+    u_d, u_dot_d, u_ddot_d = (cs.SX.sym(n, r) for n in ("u_d", "u_dot_d", "u_ddot_d"))
     lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
     f_meas = cs.SX.sym("f_meas", 6 if spec.space == "pose" else 3)
     k_p, k_v, k_f, dt = (cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt"))
-    pose = _Pose(task, q, qd)
-    u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, qd), u_guess)
-    M, H, N_cal, B, pivot = _dynamics_terms(task, pose, qd, u, u_dot)
+    pose = _Pose(task, q, q_dot)
+    u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
+    M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(pose.P_T, f_meas)))
-    e_r, e_rd = u_d - u, ud_d - u_dot
+    e_r, e_rd = u_d - u, u_dot_d - u_dot
     e_f = lambda_d - lam
     z_next = z + dt * e_f
-    tau = (cs.mtimes(M, cs.mtimes(H, udd_d + k_v * e_rd + k_p * e_r)) + N_cal
+    tau = (cs.mtimes(M, cs.mtimes(H, u_ddot_d + k_v * e_rd + k_p * e_r)) + N_cal
            + cs.mtimes(pose.J.T, cs.mtimes(B, lambda_d + k_f * z_next)))
     return make_function(
         "cole_control",
-        {"q": q, "qd": qd, **extra, "u_d": u_d, "ud_d": ud_d, "udd_d": udd_d,
+        {"q": q, "q_dot": q_dot, **extra, "u_d": u_d, "u_dot_d": u_dot_d, "u_ddot_d": u_ddot_d,
          "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,
          "dt": dt},
         {"tau": tau, "u": u, "u_dot": u_dot, "lambda": lam, "e_r": e_r, "e_f": e_f,
@@ -221,7 +221,7 @@ DERIVATIONS = {
 
 PORTS = {
     "q": ROBOT_PORTS["q"],
-    "qd": ROBOT_PORTS["qd"],
+    "q_dot": ROBOT_PORTS["q_dot"],
     "u": Port("various", "u", "(1), 001", "surface parameters (r)"),
     "u_dot": Port("various", "u̇", "(2), 001", "surface parameter rates (r)"),
     "u_guess": Port("various", "u₀", "(1), 001", "initial guess of the Gauss-Newton solve "
@@ -229,7 +229,7 @@ PORTS = {
     "u_ddot": Port("various", "ü", "(15), 001", "surface parameter accelerations"),
     "phi": Port("m, rad", "φ(u)", "(1), 001", "pose (or position) on the surface"),
     "J_r": Port("various", "J_r", "(2), 001", "surface Jacobian dphi/du (m x r)"),
-    "Jr_dot_ud": Port("various", "J̇_r u̇", "(2), 001", "time derivative of J_r times u_dot"),
+    "J_r_dot_u_dot": Port("various", "J̇_r u̇", "(2), 001", "time derivative of J_r times u_dot"),
     "B": Port("1", "B", "(7), 001", "normal matrix: J_r^T B = 0, unit columns"),
     "X": Port("m, rad", "X", "(3), 001", "measured pose [x; gamma] (or position)"),
     "residual": Port("m, rad", "|X − φ(u)|", "(1), 001", "distance of the measured pose "
@@ -239,8 +239,8 @@ PORTS = {
     "N_cal": Port("N m|N", "𝒩", "(13), 001", "M J^-1 (Jr_dot u_dot - J_dot q_dot) + N"),
     "lambda": Port("N, N m", "λ", "(8), 001", "contact force parameters, f_c = B lambda"),
     "u_d": Port("various", "u_d", "(16), 001", "desired surface parameters"),
-    "ud_d": Port("various", "u̇_d", "(16), 001", "desired parameter rates"),
-    "udd_d": Port("various", "ü_d", "(16), 001", "desired parameter accelerations"),
+    "u_dot_d": Port("various", "u̇_d", "(16), 001", "desired parameter rates"),
+    "u_ddot_d": Port("various", "ü_d", "(16), 001", "desired parameter accelerations"),
     "lambda_d": Port("N, N m", "λ_d", "(20), 001", "desired contact force parameters"),
     "f_meas": Port("N, N m", "w", "(8), 001", "measured wrench (force for m = 3) applied by "
                    "the robot to the surface, LWA at the operational frame"),

@@ -3,7 +3,7 @@ constraint surface X = phi(u) while pressing on it (Theorem 4).
 
 Kinematics (Sec. 5.1, with the slips of the transcription corrected, docs/errata.md): object
 frame C_o at the centre of mass, Y = [v_o; w] (world); fingertip i on the object point c_i
-(no slip), v_i = v_o + w x (R c_i), so J qd = G^T Y (30)-(32) with G = [U_1^T ... U_m^T],
+(no slip), v_i = v_o + w x (R c_i), so J q_dot = G^T Y (30)-(32) with G = [U_1^T ... U_m^T],
 U_i = [1, -(R c_i)x]; the frame C_s at p_o has the object's axes, X_s = [x_o + R c_o;
 gamma(R)], and Xdot_s = Ubar Y with Ubar = P^-1 U, U = [[1, -(R c_o)x], [0, 1]] (28 holds as
 printed only if gamma-rates were angular velocities). Accelerations keep the velocity-product
@@ -28,7 +28,7 @@ squeeze s is the smallest in [0, s_max] (40 bisection steps) with mu f_n,i - |f_
 at every contact.
 
 The object's pose is measured from the fingertips (rigid grasp): R from the triad of the first
-three contacts, x_o from their centroid, Y = (G G^T)^-1 G J qd; ``grasp_residual`` is the
+three contacts, x_o from their centroid, Y = (G G^T)^-1 G J q_dot; ``grasp_residual`` is the
 largest distance between a fingertip and its contact point (slip or a wrong model).
 """
 
@@ -74,12 +74,12 @@ def _triad(a1: cs.SX, a2: cs.SX) -> cs.SX:
 
 
 class _Grasp:
-    """The hand and the grasped object at the measured q, qd (see the module docstring)."""
+    """The hand and the grasped object at the measured q, q_dot (see the module docstring)."""
 
-    def __init__(self, task: Task, q: cs.SX, qd: cs.SX):
+    def __init__(self, task: Task, q: cs.SX, q_dot: cs.SX):
         grasp = _grasp(task)
         sym = SymbolicRobot(task.robot, q)
-        v = sym.velocities(qd)
+        v = sym.velocities(q_dot)
         tips = [sym.frame_placement(fid).p for fid in grasp.frame_ids]
         c = [cs.SX(cs.DM(ci)) for ci in grasp.contacts]
         R = cs.mtimes(_triad(tips[1] - tips[0], tips[2] - tips[0]),
@@ -90,11 +90,11 @@ class _Grasp:
         arms = [cs.mtimes(R, ci) for ci in c]
         self.G = cs.horzcat(*[cs.vertcat(cs.SX.eye(3), skew(a)) for a in arms])
         self.J = cs.vertcat(*[sym.frame_jacobian(fid)[:3, :] for fid in grasp.frame_ids])
-        self.Jdot_qd = cs.vertcat(*[sym.frame_jdot_qd(qd, v=v, frame_id=fid)[:3]
+        self.J_dot_q_dot = cs.vertcat(*[sym.frame_jdot_qd(q_dot, v=v, frame_id=fid)[:3]
                                     for fid in grasp.frame_ids])
         GGt = Cholesky(cs.mtimes(self.G, self.G.T))
         self.GGt = GGt
-        self.Y = GGt.solve(cs.mtimes(self.G, cs.mtimes(self.J, qd)))
+        self.Y = GGt.solve(cs.mtimes(self.G, cs.mtimes(self.J, q_dot)))
         w = self.Y[3:]
         r_s = cs.mtimes(R, cs.DM(grasp.tool))
         gamma = rpy_from_rotation(R)
@@ -126,13 +126,13 @@ def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs
 
 
 def grasp_function(task: Task) -> cs.Function:
-    """grasp(q, qd[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual):
+    """grasp(q, q_dot[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual):
     Eqs. (28)-(32) at the measured hand state."""
-    q, qd = robot_symbols(task.robot, "q", "qd")
+    q, q_dot = robot_symbols(task.robot, "q", "q_dot")
     extra, u_guess = guess_input(task)
-    g = _Grasp(task, q, qd)
+    g = _Grasp(task, q, q_dot)
     u, u_dot, _ = _measured_u(task, g, u_guess)
-    return make_function("grasp", {"q": q, "qd": qd, **extra},
+    return make_function("grasp", {"q": q, "q_dot": q_dot, **extra},
                          {"G": g.G, "U_bar": g.U_bar, "J_hand": g.J, "X_s": g.X_s, "Y": g.Y,
                           "u": u, "u_dot": u_dot, "grasp_residual": g.residual})
 
@@ -147,7 +147,7 @@ def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX
 
 
 def hand_control_function(task: Task) -> cs.Function:
-    """hand_control(q, qd, [u_guess,] u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt,
+    """hand_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt,
     mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
     grasp_residual, pivot_ratio): Theorem 4, Eq. (45), for an object with inertia.
 
@@ -158,24 +158,24 @@ def hand_control_function(task: Task) -> cs.Function:
     spec, grasp = surface_spec(task), _grasp(task)
     robot = task.robot
     r, k = spec.r, spec.m - spec.r
-    q, qd = robot_symbols(robot, "q", "qd")
+    q, q_dot = robot_symbols(robot, "q", "q_dot")
     extra, u_guess = guess_input(task)
-    u_d, ud_d, udd_d = (cs.SX.sym(n, r) for n in ("u_d", "ud_d", "udd_d"))
+    u_d, u_dot_d, u_ddot_d = (cs.SX.sym(n, r) for n in ("u_d", "u_dot_d", "u_ddot_d"))
     lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
     f_meas = cs.SX.sym("f_meas", 6)
     k_p, k_v, k_f, dt, mu, margin, s_max = (
         cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt", "mu", "margin", "s_max"))
-    g = _Grasp(task, q, qd)
+    g = _Grasp(task, q, q_dot)
     u, u_dot, p_u = _measured_u(task, g, u_guess)
-    _, J_r, Jr_dot_ud, B = surface_terms(spec, u, u_dot)
+    _, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
     e_r, e_f = u_d - u, lambda_d - lam
     z_next = z + dt * e_f
-    w = udd_d + k_v * (ud_d - u_dot) + k_p * e_r
-    Y_dot = cs.mtimes(g.U_bar_inv, cs.mtimes(J_r, w) + Jr_dot_ud - g.U_bar_dot_Y)
+    w = u_ddot_d + k_v * (u_dot_d - u_dot) + k_p * e_r
+    Y_dot = cs.mtimes(g.U_bar_inv, cs.mtimes(J_r, w) + J_r_dot_u_dot - g.U_bar_dot_Y)
     JJt = Cholesky(cs.mtimes(g.J, g.J.T))
-    qdd = cs.mtimes(g.J.T, JJt.solve(cs.mtimes(g.G.T, Y_dot) + g.G_dot_T_Y - g.Jdot_qd))
+    q_ddot = cs.mtimes(g.J.T, JJt.solve(cs.mtimes(g.G.T, Y_dot) + g.G_dot_T_Y - g.J_dot_q_dot))
     gravity = cs.DM(np.asarray(robot.model.gravity.linear, dtype=float))
     I_w = cs.mtimes(g.R, cs.mtimes(cs.DM(grasp.inertia), g.R.T))
     omega = g.Y[3:]
@@ -194,11 +194,11 @@ def hand_control_function(task: Task) -> cs.Function:
     f_c = f_c0 + hi * f_sq
     sym = g.sym
     M = sym.crba()
-    N = sym.rnea(qd, None, gravity=True, v=g.v)
-    tau = cs.mtimes(M, qdd) + N + cs.mtimes(g.J.T, f_c)
+    N = sym.rnea(q_dot, None, gravity=True, v=g.v)
+    tau = cs.mtimes(M, q_ddot) + N + cs.mtimes(g.J.T, f_c)
     return make_function(
         "hand_control",
-        {"q": q, "qd": qd, **extra, "u_d": u_d, "ud_d": ud_d, "udd_d": udd_d,
+        {"q": q, "q_dot": q_dot, **extra, "u_d": u_d, "u_dot_d": u_dot_d, "u_ddot_d": u_ddot_d,
          "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,
          "dt": dt, "mu": mu, "margin": margin, "s_max": s_max},
         {"tau": tau, "u": u, "u_dot": u_dot, "lambda": lam, "e_r": e_r, "e_f": e_f,

@@ -86,7 +86,7 @@ def unknown_env_contact_function(task: Task) -> cs.Function:
 
 
 def unknown_env_control_function(task: Task) -> cs.Function:
-    """unknown_env_control(q, qd, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2,
+    """unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2,
     Phi_22_r, pivot_ratio): the control law (13) of 004 for the operational frame,
 
     f^r = (Phi^r)^-1 (S1 u_m - b^r) + T2 u_f = Lambda_0 S1 u_m + mu_0 + p_0 + T2 u_f,
@@ -95,17 +95,17 @@ def unknown_env_control_function(task: Task) -> cs.Function:
     """
     S1, T2 = _dims(task)
     robot = task.robot
-    q, qd = robot_symbols(robot, "q", "qd")
+    q, q_dot = robot_symbols(robot, "q", "q_dot")
     d = T2.shape[1]
     u_m, u_f = cs.SX.sym("u_m", 6 - d), cs.SX.sym("u_f", d)
     tau_0 = cs.SX.sym("tau_0", robot.nv)
-    osp = operational_space(SymbolicRobot(robot, q), qd)
+    osp = operational_space(SymbolicRobot(robot, q), q_dot)
     T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
     f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
     tau = osp.torque(f_r, tau_0)
     return make_function(
         "unknown_env_control",
-        {"q": q, "qd": qd, "S1": S1, "T2": T2, "u_m": u_m, "u_f": u_f, "tau_0": tau_0},
+        {"q": q, "q_dot": q_dot, "S1": S1, "T2": T2, "u_m": u_m, "u_f": u_f, "tau_0": tau_0},
         {"tau": tau, "f_r": f_r, "Phi_r": osp.Lambda_inv,
          "b_r": -osp.bias, "T1": T1, "S2": S2,
          "Phi_22_r": cs.mtimes(T2.T, cs.mtimes(osp.Lambda_inv, T2)),
@@ -124,7 +124,7 @@ _F = "N, N m"
 _PHI = "1/kg, 1/(kg m^2)"
 PORTS = {
     "q": ROBOT_PORTS["q"],
-    "qd": ROBOT_PORTS["qd"],
+    "q_dot": ROBOT_PORTS["q_dot"],
     "S1": Port("1, 1/m", "S_1 = S^c", "(3), 004", "motion freedoms of the contact (6 x (6-d))"),
     "T2": Port("1, m", "T_2 = (S^c)^⊥", "Sec. 5, 004", "constraint directions (6 x d), "
                "S1^T T2 = 0"),

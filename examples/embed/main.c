@@ -27,7 +27,7 @@
 #define RATE_HZ 1000L
 #define PERIOD_NS (1000000000L / RATE_HZ)
 #define NQ ((int)(sizeof(((DYN(_in)*)0)->q) / sizeof(double)))
-#define NV ((int)(sizeof(((DYN(_in)*)0)->qd) / sizeof(double)))
+#define NV ((int)(sizeof(((DYN(_in)*)0)->q_dot) / sizeof(double)))
 
 static DYN(_in) in;
 static DYN(_out) out;
@@ -56,9 +56,9 @@ int main(int argc, char** argv) {
   clock_gettime(CLOCK_MONOTONIC, &next);
   for (k = 0; k < ticks; ++k) {
     double t = (double)k / RATE_HZ;
-    /* A smooth joint trajectory: q_i = 0.3 sin(pi t + i), qd its derivative. */
+    /* A smooth joint trajectory: q_i = 0.3 sin(pi t + i), q_dot its derivative. */
     for (i = 0; i < NQ; ++i) in.q[i] = 0.3 * sin(3.141592653589793 * t + i);
-    for (i = 0; i < NV; ++i) in.qd[i] = 0.3 * 3.141592653589793 * cos(3.141592653589793 * t + i);
+    for (i = 0; i < NV; ++i) in.q_dot[i] = 0.3 * 3.141592653589793 * cos(3.141592653589793 * t + i);
 
     clock_gettime(CLOCK_MONOTONIC, &t0);
     if (elapsed_ns(&next, &t0) > worst_late) worst_late = elapsed_ns(&next, &t0);

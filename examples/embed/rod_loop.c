@@ -2,7 +2,7 @@
  * Embedding example for a paper scheme: one tick of paper 000's decoupled force/motion
  * controller for the Panda holding a rod on two skew face-vertex contacts (tasks/panda_rod.toml):
  *
- *   contact           N(q), T(q), Tdot_beta, theta from the joint state (fixed environment)
+ *   contact           N(q), T(q), T_dot_beta, theta from the joint state (fixed environment)
  *   force_loop        Fig. 5: filtered wrench -> alpha_meas, PI with alpha_d feed-forward
  *   decoupled_control Eq. (21) with Omega_m(B), Omega_f(A) -> joint torques tau
  *
@@ -75,7 +75,7 @@ int main(int argc, char** argv) {
     double t = (double)k / RATE_HZ;
     for (i = 0; i < 7; ++i) {
       c_in.q[i] = q0[i] + 0.01 * sin(2.0 * t + i);
-      c_in.qd[i] = 0.02 * cos(2.0 * t + i);
+      c_in.q_dot[i] = 0.02 * cos(2.0 * t + i);
     }
     clock_gettime(CLOCK_MONOTONIC, &t0);
     if (!check("contact", k, panda_rod_contact_eval(&c_in, &c_out, &c_work))) return 1;
@@ -86,13 +86,13 @@ int main(int argc, char** argv) {
     if (!check("force_loop", k, panda_rod_force_loop_eval(&f_in, &f_out, &f_work))) return 1;
     memcpy(f_in.z, f_out.z_next, sizeof f_in.z);  /* the integrator state is explicit */
     memcpy(d_in.q, c_in.q, sizeof d_in.q);
-    memcpy(d_in.qd, c_in.qd, sizeof d_in.qd);
+    memcpy(d_in.q_dot, c_in.q_dot, sizeof d_in.q_dot);
     memcpy(d_in.N, c_out.N, sizeof d_in.N);
     memcpy(d_in.T, c_out.T, sizeof d_in.T);
-    memcpy(d_in.Tdot_beta, c_out.Tdot_beta, sizeof d_in.Tdot_beta);
-    memcpy(d_in.f_cu, f_out.f_cu, sizeof d_in.f_cu);
-    for (i = 0; i < 6; ++i) d_in.theta_dot_u[i] = -40.0 * c_out.theta[i] - c_out.Tdot_beta[i];
-    for (i = 0; i < 7; ++i) d_in.tau_0[i] = -5.0 * c_in.qd[i];
+    memcpy(d_in.T_dot_beta, c_out.T_dot_beta, sizeof d_in.T_dot_beta);
+    memcpy(d_in.f_c_u, f_out.f_c_u, sizeof d_in.f_c_u);
+    for (i = 0; i < 6; ++i) d_in.theta_dot_prime_u[i] = -40.0 * c_out.theta[i] - c_out.T_dot_beta[i];
+    for (i = 0; i < 7; ++i) d_in.tau_0[i] = -5.0 * c_in.q_dot[i];
     if (!check("decoupled_control", k,
                panda_rod_decoupled_control_eval(&d_in, &d_out, &d_work))) return 1;
     clock_gettime(CLOCK_MONOTONIC, &t1);

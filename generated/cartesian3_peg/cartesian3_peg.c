@@ -83,7 +83,7 @@ static const casadi_int casadi_s5[3] = {1, 1, 1};
 static const casadi_int casadi_s6[3] = {3, 2, 1};
 static const casadi_int casadi_s7[3] = {2, 1, 1};
 
-/* cartesian3_peg_dynamics:(q[3],qd[3])->(M[3x3],h[3],g[3],oMf[4x4],J[6x3],Jdot_qd[6]) */
+/* cartesian3_peg_dynamics:(q[3],q_dot[3])->(M[3x3],h[3],g[3],oMf[4x4],J[6x3],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
@@ -188,7 +188,7 @@ CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_dynamics_default_in(casadi_int i
 CASADI_SYMBOL_EXPORT const char* cartesian3_peg_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -200,7 +200,7 @@ CASADI_SYMBOL_EXPORT const char* cartesian3_peg_dynamics_name_out(casadi_int i) 
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -241,7 +241,7 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_dynamics_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* cartesian3_peg_surface:(u,u_dot)->(phi[3],J_r[3],Jr_dot_ud[3],B[3x2]) */
+/* cartesian3_peg_surface:(u,u_dot)->(phi[3],J_r[3],J_r_dot_u_dot[3],B[3x2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
@@ -308,7 +308,7 @@ CASADI_SYMBOL_EXPORT const char* cartesian3_peg_surface_name_out(casadi_int i) {
   switch (i) {
     case 0: return "phi";
     case 1: return "J_r";
-    case 2: return "Jr_dot_ud";
+    case 2: return "J_r_dot_u_dot";
     case 3: return "B";
     default: return 0;
   }
@@ -348,7 +348,7 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* cartesian3_peg_surface_coordinates:(q[3],qd[3])->(u,u_dot,X[3],residual) */
+/* cartesian3_peg_surface_coordinates:(q[3],q_dot[3])->(u,u_dot,X[3],residual) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
@@ -408,7 +408,7 @@ CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_surface_coordinates_default_in(c
 CASADI_SYMBOL_EXPORT const char* cartesian3_peg_surface_coordinates_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -457,7 +457,7 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_coordinates_work_bytes(casadi_in
   return 0;
 }
 
-/* cartesian3_peg_surface_dynamics:(q[3],qd[3],u,u_dot,tau[3])->(H[3],N_cal[3],u_ddot,lambda[2]) */
+/* cartesian3_peg_surface_dynamics:(q[3],q_dot[3],u,u_dot,tau[3])->(H[3],N_cal[3],u_ddot,lambda[2]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
@@ -511,7 +511,7 @@ CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_surface_dynamics_default_in(casa
 CASADI_SYMBOL_EXPORT const char* cartesian3_peg_surface_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u";
     case 3: return "u_dot";
     case 4: return "tau";
@@ -566,7 +566,7 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_dynamics_work_bytes(casadi_int *
   return 0;
 }
 
-/* cartesian3_peg_cole_control:(q[3],qd[3],u_d,ud_d,udd_d,lambda_d[2],f_meas[3],z[2],k_p,k_v,k_f,dt)->(tau[3],u,u_dot,lambda[2],e_r,e_f[2],z_next[2],residual,pivot_ratio) */
+/* cartesian3_peg_cole_control:(q[3],q_dot[3],u_d,u_dot_d,u_ddot_d,lambda_d[2],f_meas[3],z[2],k_p,k_v,k_f,dt)->(tau[3],u,u_dot,lambda[2],e_r,e_f[2],z_next[2],residual,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -666,10 +666,10 @@ CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_cole_control_default_in(casadi_i
 CASADI_SYMBOL_EXPORT const char* cartesian3_peg_cole_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u_d";
-    case 3: return "ud_d";
-    case 4: return "udd_d";
+    case 3: return "u_dot_d";
+    case 4: return "u_ddot_d";
     case 5: return "lambda_d";
     case 6: return "f_meas";
     case 7: return "z";
@@ -781,23 +781,23 @@ static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
   for (k = 0; k < 3; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 18; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work) {
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (cartesian3_peg_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->M, 9) || !cartesian3_peg_finite(out->h, 3) || !cartesian3_peg_finite(out->g, 3) || !cartesian3_peg_finite(out->oMf, 16) || !cartesian3_peg_finite(out->J, 18) || !cartesian3_peg_finite(out->Jdot_qd, 6)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->M, 9) || !cartesian3_peg_finite(out->h, 3) || !cartesian3_peg_finite(out->g, 3) || !cartesian3_peg_finite(out->oMf, 16) || !cartesian3_peg_finite(out->J, 18) || !cartesian3_peg_finite(out->J_dot_q_dot, 6)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -826,7 +826,7 @@ static void cartesian3_peg_surface_zero(cartesian3_peg_surface_out* out) {
   int k;
   for (k = 0; k < 3; ++k) out->phi[k] = 0;
   for (k = 0; k < 3; ++k) out->J_r[k] = 0;
-  for (k = 0; k < 3; ++k) out->Jr_dot_ud[k] = 0;
+  for (k = 0; k < 3; ++k) out->J_r_dot_u_dot[k] = 0;
   for (k = 0; k < 6; ++k) out->B[k] = 0;
 }
 
@@ -838,10 +838,10 @@ int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
   work->res[1] = out->J_r;
-  work->res[2] = out->Jr_dot_ud;
+  work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (cartesian3_peg_surface(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->phi, 3) || !cartesian3_peg_finite(out->J_r, 3) || !cartesian3_peg_finite(out->Jr_dot_ud, 3) || !cartesian3_peg_finite(out->B, 6)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out->phi, 3) || !cartesian3_peg_finite(out->J_r, 3) || !cartesian3_peg_finite(out->J_r_dot_u_dot, 3) || !cartesian3_peg_finite(out->B, 6)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -877,9 +877,9 @@ static void cartesian3_peg_surface_coordinates_zero(cartesian3_peg_surface_coord
 int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work) {
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->u;
   work->res[1] = out->u_dot;
   work->res[2] = out->X;
@@ -921,9 +921,9 @@ static void cartesian3_peg_surface_dynamics_zero(cartesian3_peg_surface_dynamics
 int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work) {
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u;
   work->arg[3] = in->u_dot;
   work->arg[4] = in->tau;
@@ -973,16 +973,16 @@ static void cartesian3_peg_cole_control_zero(cartesian3_peg_cole_control_out* ou
 int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work) {
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->qd, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->ud_d, 1) || !cartesian3_peg_finite(in->udd_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->u_dot_d, 1) || !cartesian3_peg_finite(in->u_ddot_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
   if (!cartesian3_peg_positive(in->k_p, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
   if (!cartesian3_peg_positive(in->k_v, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
   if (!cartesian3_peg_positive(in->k_f, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
   if (!cartesian3_peg_positive(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;
-  work->arg[3] = in->ud_d;
-  work->arg[4] = in->udd_d;
+  work->arg[3] = in->u_dot_d;
+  work->arg[4] = in->u_ddot_d;
   work->arg[5] = in->lambda_d;
   work->arg[6] = in->f_meas;
   work->arg[7] = in->z;

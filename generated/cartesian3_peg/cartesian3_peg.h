@@ -137,11 +137,11 @@ extern "C" {
 #define CARTESIAN3_PEG_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define CARTESIAN3_PEG_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* cartesian3_peg_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* cartesian3_peg_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[3];  /* q_dot[3] joint velocity (nv) [rad/s|m/s] */
 } cartesian3_peg_dynamics_in;
 typedef struct {
   casadi_real M[9];  /* M[3x3] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -149,7 +149,7 @@ typedef struct {
   casadi_real g[3];  /* g[3] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[18];  /* J[6x3] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } cartesian3_peg_dynamics_out;
 typedef struct {
   const casadi_real* arg[cartesian3_peg_dynamics_SZ_ARG];
@@ -165,7 +165,7 @@ int cartesian3_peg_dynamics_eval_batch(long n, const cartesian3_peg_dynamics_in*
 /* sizeof of cartesian3_peg_dynamics_in (which = 0), cartesian3_peg_dynamics_out (1), cartesian3_peg_dynamics_workspace (2); 0 otherwise. */
 size_t cartesian3_peg_dynamics_sizeof(int which);
 
-/* cartesian3_peg_surface(u, u_dot) -> (phi, J_r, Jr_dot_ud, B); derived in hybridgen.derive.schemes.constraint_surface.
+/* cartesian3_peg_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real u[1];  /* u[1] surface parameters (r) [various] */
@@ -174,7 +174,7 @@ typedef struct {
 typedef struct {
   casadi_real phi[3];  /* phi[3] pose (or position) on the surface [m, rad] */
   casadi_real J_r[3];  /* J_r[3] surface Jacobian dphi/du (m x r) [various] */
-  casadi_real Jr_dot_ud[3];  /* Jr_dot_ud[3] time derivative of J_r times u_dot [various] */
+  casadi_real J_r_dot_u_dot[3];  /* J_r_dot_u_dot[3] time derivative of J_r times u_dot [various] */
   casadi_real B[6];  /* B[3x2] normal matrix: J_r^T B = 0, unit columns [1] */
 } cartesian3_peg_surface_out;
 typedef struct {
@@ -191,11 +191,11 @@ int cartesian3_peg_surface_eval_batch(long n, const cartesian3_peg_surface_in* i
 /* sizeof of cartesian3_peg_surface_in (which = 0), cartesian3_peg_surface_out (1), cartesian3_peg_surface_workspace (2); 0 otherwise. */
 size_t cartesian3_peg_surface_sizeof(int which);
 
-/* cartesian3_peg_surface_coordinates(q, qd) -> (u, u_dot, X, residual); derived in hybridgen.derive.schemes.constraint_surface.
+/* cartesian3_peg_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[3];  /* q_dot[3] joint velocity (nv) [rad/s|m/s] */
 } cartesian3_peg_surface_coordinates_in;
 typedef struct {
   casadi_real u[1];  /* u[1] surface parameters (r) [various] */
@@ -217,11 +217,11 @@ int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_s
 /* sizeof of cartesian3_peg_surface_coordinates_in (which = 0), cartesian3_peg_surface_coordinates_out (1), cartesian3_peg_surface_coordinates_workspace (2); 0 otherwise. */
 size_t cartesian3_peg_surface_coordinates_sizeof(int which);
 
-/* cartesian3_peg_surface_dynamics(q, qd, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda); derived in hybridgen.derive.schemes.constraint_surface.
+/* cartesian3_peg_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[3];  /* q_dot[3] joint velocity (nv) [rad/s|m/s] */
   casadi_real u[1];  /* u[1] surface parameters (r) [various] */
   casadi_real u_dot[1];  /* u_dot[1] surface parameter rates (r) [various] */
   casadi_real tau[3];  /* tau[3] joint torque command [N m|N] */
@@ -246,14 +246,14 @@ int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surf
 /* sizeof of cartesian3_peg_surface_dynamics_in (which = 0), cartesian3_peg_surface_dynamics_out (1), cartesian3_peg_surface_dynamics_workspace (2); 0 otherwise. */
 size_t cartesian3_peg_surface_dynamics_sizeof(int which);
 
-/* cartesian3_peg_cole_control(q, qd, u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio); derived in hybridgen.derive.schemes.constraint_surface.
+/* cartesian3_peg_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[3];  /* q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[3];  /* qd[3] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[3];  /* q_dot[3] joint velocity (nv) [rad/s|m/s] */
   casadi_real u_d[1];  /* u_d[1] desired surface parameters [various] */
-  casadi_real ud_d[1];  /* ud_d[1] desired parameter rates [various] */
-  casadi_real udd_d[1];  /* udd_d[1] desired parameter accelerations [various] */
+  casadi_real u_dot_d[1];  /* u_dot_d[1] desired parameter rates [various] */
+  casadi_real u_ddot_d[1];  /* u_ddot_d[1] desired parameter accelerations [various] */
   casadi_real lambda_d[2];  /* lambda_d[2] desired contact force parameters [N, N m] */
   casadi_real f_meas[3];  /* f_meas[3] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame [N, N m] */
   casadi_real z[2];  /* z[2] force-error integrator state [N s] */

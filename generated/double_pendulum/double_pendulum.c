@@ -75,7 +75,7 @@ static const casadi_int casadi_s3[3] = {6, 2, 1};
 static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {2, 20, 1};
 
-/* double_pendulum_dynamics:(q[2],qd[2])->(M[2x2],h[2],g[2],oMf[4x4],J[6x2],Jdot_qd[6]) */
+/* double_pendulum_dynamics:(q[2],q_dot[2])->(M[2x2],h[2],g[2],oMf[4x4],J[6x2],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -271,7 +271,7 @@ CASADI_SYMBOL_EXPORT casadi_real double_pendulum_dynamics_default_in(casadi_int 
 CASADI_SYMBOL_EXPORT const char* double_pendulum_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -283,7 +283,7 @@ CASADI_SYMBOL_EXPORT const char* double_pendulum_dynamics_name_out(casadi_int i)
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -324,7 +324,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_dynamics_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* double_pendulum_inverse_dynamics:(q[2],qd[2],qdd[2])->(tau[2]) */
+/* double_pendulum_inverse_dynamics:(q[2],q_dot[2],q_ddot[2])->(tau[2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -439,8 +439,8 @@ CASADI_SYMBOL_EXPORT casadi_real double_pendulum_inverse_dynamics_default_in(cas
 CASADI_SYMBOL_EXPORT const char* double_pendulum_inverse_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
-    case 2: return "qdd";
+    case 1: return "q_dot";
+    case 2: return "q_ddot";
     default: return 0;
   }
 }
@@ -484,7 +484,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_inverse_dynamics_work_bytes(casadi_int 
   return 0;
 }
 
-/* double_pendulum_coriolis:(q[2],qd[2])->(C[2x2],Mdot[2x2]) */
+/* double_pendulum_coriolis:(q[2],q_dot[2])->(C[2x2],M_dot[2x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -574,7 +574,7 @@ CASADI_SYMBOL_EXPORT casadi_real double_pendulum_coriolis_default_in(casadi_int 
 CASADI_SYMBOL_EXPORT const char* double_pendulum_coriolis_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -582,7 +582,7 @@ CASADI_SYMBOL_EXPORT const char* double_pendulum_coriolis_name_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const char* double_pendulum_coriolis_name_out(casadi_int i) {
   switch (i) {
     case 0: return "C";
-    case 1: return "Mdot";
+    case 1: return "M_dot";
     default: return 0;
   }
 }
@@ -619,7 +619,7 @@ CASADI_SYMBOL_EXPORT int double_pendulum_coriolis_work_bytes(casadi_int *sz_arg,
   return 0;
 }
 
-/* double_pendulum_regressor:(q[2],qd[2],qdd[2])->(Y[2x20]) */
+/* double_pendulum_regressor:(q[2],q_dot[2],q_ddot[2])->(Y[2x20]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -757,8 +757,8 @@ CASADI_SYMBOL_EXPORT casadi_real double_pendulum_regressor_default_in(casadi_int
 CASADI_SYMBOL_EXPORT const char* double_pendulum_regressor_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
-    case 2: return "qdd";
+    case 1: return "q_dot";
+    case 2: return "q_ddot";
     default: return 0;
   }
 }
@@ -831,23 +831,23 @@ static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
   for (k = 0; k < 2; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 12; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work) {
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (double_pendulum_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->M, 4) || !double_pendulum_finite(out->h, 2) || !double_pendulum_finite(out->g, 2) || !double_pendulum_finite(out->oMf, 16) || !double_pendulum_finite(out->J, 12) || !double_pendulum_finite(out->Jdot_qd, 6)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out->M, 4) || !double_pendulum_finite(out->h, 2) || !double_pendulum_finite(out->g, 2) || !double_pendulum_finite(out->oMf, 16) || !double_pendulum_finite(out->J, 12) || !double_pendulum_finite(out->J_dot_q_dot, 6)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -880,10 +880,10 @@ static void double_pendulum_inverse_dynamics_zero(double_pendulum_inverse_dynami
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work) {
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2) || !double_pendulum_finite(in->qdd, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
-  work->arg[2] = in->qdd;
+  work->arg[1] = in->q_dot;
+  work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (double_pendulum_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
   if (!double_pendulum_finite(out->tau, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
@@ -914,19 +914,19 @@ size_t double_pendulum_inverse_dynamics_sizeof(int which) {
 static void double_pendulum_coriolis_zero(double_pendulum_coriolis_out* out) {
   int k;
   for (k = 0; k < 4; ++k) out->C[k] = 0;
-  for (k = 0; k < 4; ++k) out->Mdot[k] = 0;
+  for (k = 0; k < 4; ++k) out->M_dot[k] = 0;
 }
 
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work) {
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->C;
-  work->res[1] = out->Mdot;
+  work->res[1] = out->M_dot;
   if (double_pendulum_coriolis(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->C, 4) || !double_pendulum_finite(out->Mdot, 4)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out->C, 4) || !double_pendulum_finite(out->M_dot, 4)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -959,10 +959,10 @@ static void double_pendulum_regressor_zero(double_pendulum_regressor_out* out) {
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work) {
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->qd, 2) || !double_pendulum_finite(in->qdd, 2)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
-  work->arg[2] = in->qdd;
+  work->arg[1] = in->q_dot;
+  work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (double_pendulum_regressor(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
   if (!double_pendulum_finite(out->Y, 40)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }

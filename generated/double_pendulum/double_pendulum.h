@@ -119,11 +119,11 @@ extern "C" {
 #define DOUBLE_PENDULUM_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* double_pendulum_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* double_pendulum_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[2];  /* qd[2] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[2];  /* q_dot[2] joint velocity (nv) [rad/s|m/s] */
 } double_pendulum_dynamics_in;
 typedef struct {
   casadi_real M[4];  /* M[2x2] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -131,7 +131,7 @@ typedef struct {
   casadi_real g[2];  /* g[2] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[12];  /* J[6x2] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } double_pendulum_dynamics_out;
 typedef struct {
   const casadi_real* arg[double_pendulum_dynamics_SZ_ARG];
@@ -147,12 +147,12 @@ int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_i
 /* sizeof of double_pendulum_dynamics_in (which = 0), double_pendulum_dynamics_out (1), double_pendulum_dynamics_workspace (2); 0 otherwise. */
 size_t double_pendulum_dynamics_sizeof(int which);
 
-/* double_pendulum_inverse_dynamics(q, qd, qdd) -> (tau); derived in hybridgen.derive.robot.
+/* double_pendulum_inverse_dynamics(q, q_dot, q_ddot) -> (tau); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[2];  /* qd[2] joint velocity (nv) [rad/s|m/s] */
-  casadi_real qdd[2];  /* qdd[2] joint acceleration (nv) [rad/s^2|m/s^2] */
+  casadi_real q_dot[2];  /* q_dot[2] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_ddot[2];  /* q_ddot[2] joint acceleration (nv) [rad/s^2|m/s^2] */
 } double_pendulum_inverse_dynamics_in;
 typedef struct {
   casadi_real tau[2];  /* tau[2] joint torque/force (nv) [N m|N] */
@@ -171,15 +171,15 @@ int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_in
 /* sizeof of double_pendulum_inverse_dynamics_in (which = 0), double_pendulum_inverse_dynamics_out (1), double_pendulum_inverse_dynamics_workspace (2); 0 otherwise. */
 size_t double_pendulum_inverse_dynamics_sizeof(int which);
 
-/* double_pendulum_coriolis(q, qd) -> (C, Mdot); derived in hybridgen.derive.robot.
+/* double_pendulum_coriolis(q, q_dot) -> (C, M_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[2];  /* qd[2] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[2];  /* q_dot[2] joint velocity (nv) [rad/s|m/s] */
 } double_pendulum_coriolis_in;
 typedef struct {
   casadi_real C[4];  /* C[2x2] Coriolis matrix, Christoffel form [N m s|N s] */
-  casadi_real Mdot[4];  /* Mdot[2x2] time derivative of M along qd [kg m^2/s|kg/s] */
+  casadi_real M_dot[4];  /* M_dot[2x2] time derivative of M along q_dot [kg m^2/s|kg/s] */
 } double_pendulum_coriolis_out;
 typedef struct {
   const casadi_real* arg[double_pendulum_coriolis_SZ_ARG];
@@ -195,12 +195,12 @@ int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_i
 /* sizeof of double_pendulum_coriolis_in (which = 0), double_pendulum_coriolis_out (1), double_pendulum_coriolis_workspace (2); 0 otherwise. */
 size_t double_pendulum_coriolis_sizeof(int which);
 
-/* double_pendulum_regressor(q, qd, qdd) -> (Y); derived in hybridgen.derive.robot.
+/* double_pendulum_regressor(q, q_dot, q_ddot) -> (Y); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[2];  /* q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[2];  /* qd[2] joint velocity (nv) [rad/s|m/s] */
-  casadi_real qdd[2];  /* qdd[2] joint acceleration (nv) [rad/s^2|m/s^2] */
+  casadi_real q_dot[2];  /* q_dot[2] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_ddot[2];  /* q_ddot[2] joint acceleration (nv) [rad/s^2|m/s^2] */
 } double_pendulum_regressor_in;
 typedef struct {
   casadi_real Y[40];  /* Y[2x20] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [various] */

@@ -113,7 +113,7 @@ static const casadi_int casadi_s6[3] = {5, 1, 1};
 static const casadi_int casadi_s7[3] = {1, 1, 1};
 static const casadi_int casadi_s8[3] = {3, 1, 1};
 
-/* hand_pen_dynamics:(q[9],qd[9])->(M[9x9],h[9],g[9],oMf[4x4],J[6x9],Jdot_qd[6]) */
+/* hand_pen_dynamics:(q[9],q_dot[9])->(M[9x9],h[9],g[9],oMf[4x4],J[6x9],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1665,7 +1665,7 @@ CASADI_SYMBOL_EXPORT casadi_real hand_pen_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* hand_pen_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -1677,7 +1677,7 @@ CASADI_SYMBOL_EXPORT const char* hand_pen_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -1718,7 +1718,7 @@ CASADI_SYMBOL_EXPORT int hand_pen_dynamics_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* hand_pen_grasp:(q[9],qd[9])->(G[6x9],U_bar[6x6],J_hand[9x9],X_s[6],Y[6],u[5],u_dot[5],grasp_residual) */
+/* hand_pen_grasp:(q[9],q_dot[9])->(G[6x9],U_bar[6x6],J_hand[9x9],X_s[6],Y[6],u[5],u_dot[5],grasp_residual) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2687,7 +2687,7 @@ CASADI_SYMBOL_EXPORT casadi_real hand_pen_grasp_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* hand_pen_grasp_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2744,7 +2744,7 @@ CASADI_SYMBOL_EXPORT int hand_pen_grasp_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* hand_pen_hand_control:(q[9],qd[9],u_d[5],ud_d[5],udd_d[5],lambda_d,f_meas[6],z,k_p,k_v,k_f,dt,mu,margin,s_max)->(tau[9],u[5],u_dot[5],lambda,e_r[5],e_f,z_next,f_c[9],squeeze,margins[3],grasp_residual,pivot_ratio) */
+/* hand_pen_hand_control:(q[9],q_dot[9],u_d[5],u_dot_d[5],u_ddot_d[5],lambda_d,f_meas[6],z,k_p,k_v,k_f,dt,mu,margin,s_max)->(tau[9],u[5],u_dot[5],lambda,e_r[5],e_f,z_next,f_c[9],squeeze,margins[3],grasp_residual,pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -9336,10 +9336,10 @@ CASADI_SYMBOL_EXPORT casadi_real hand_pen_hand_control_default_in(casadi_int i) 
 CASADI_SYMBOL_EXPORT const char* hand_pen_hand_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u_d";
-    case 3: return "ud_d";
-    case 4: return "udd_d";
+    case 3: return "u_dot_d";
+    case 4: return "u_ddot_d";
     case 5: return "lambda_d";
     case 6: return "f_meas";
     case 7: return "z";
@@ -9463,23 +9463,23 @@ static void hand_pen_dynamics_zero(hand_pen_dynamics_out* out) {
   for (k = 0; k < 9; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 54; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work) {
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->qd, 9)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (hand_pen_dynamics(work->arg, work->res, work->iw, work->w, 0)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_EVAL_FAILED; }
-  if (!hand_pen_finite(out->M, 81) || !hand_pen_finite(out->h, 9) || !hand_pen_finite(out->g, 9) || !hand_pen_finite(out->oMf, 16) || !hand_pen_finite(out->J, 54) || !hand_pen_finite(out->Jdot_qd, 6)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
+  if (!hand_pen_finite(out->M, 81) || !hand_pen_finite(out->h, 9) || !hand_pen_finite(out->g, 9) || !hand_pen_finite(out->oMf, 16) || !hand_pen_finite(out->J, 54) || !hand_pen_finite(out->J_dot_q_dot, 6)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
   return HAND_PEN_STATUS_OK;
 }
 
@@ -9519,9 +9519,9 @@ static void hand_pen_grasp_zero(hand_pen_grasp_out* out) {
 int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work) {
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->qd, 9)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->G;
   work->res[1] = out->U_bar;
   work->res[2] = out->J_hand;
@@ -9575,17 +9575,17 @@ static void hand_pen_hand_control_zero(hand_pen_hand_control_out* out) {
 int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work) {
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->qd, 9) || !hand_pen_finite(in->u_d, 5) || !hand_pen_finite(in->ud_d, 5) || !hand_pen_finite(in->udd_d, 5) || !hand_pen_finite(in->lambda_d, 1) || !hand_pen_finite(in->f_meas, 6) || !hand_pen_finite(in->z, 1) || !hand_pen_finite(in->k_p, 1) || !hand_pen_finite(in->k_v, 1) || !hand_pen_finite(in->k_f, 1) || !hand_pen_finite(in->dt, 1) || !hand_pen_finite(in->mu, 1) || !hand_pen_finite(in->margin, 1) || !hand_pen_finite(in->s_max, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9) || !hand_pen_finite(in->u_d, 5) || !hand_pen_finite(in->u_dot_d, 5) || !hand_pen_finite(in->u_ddot_d, 5) || !hand_pen_finite(in->lambda_d, 1) || !hand_pen_finite(in->f_meas, 6) || !hand_pen_finite(in->z, 1) || !hand_pen_finite(in->k_p, 1) || !hand_pen_finite(in->k_v, 1) || !hand_pen_finite(in->k_f, 1) || !hand_pen_finite(in->dt, 1) || !hand_pen_finite(in->mu, 1) || !hand_pen_finite(in->margin, 1) || !hand_pen_finite(in->s_max, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
   if (!hand_pen_positive(in->k_p, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   if (!hand_pen_positive(in->k_v, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   if (!hand_pen_positive(in->k_f, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   if (!hand_pen_positive(in->dt, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   if (!hand_pen_positive(in->mu, 1)) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;
-  work->arg[3] = in->ud_d;
-  work->arg[4] = in->udd_d;
+  work->arg[3] = in->u_dot_d;
+  work->arg[4] = in->u_ddot_d;
   work->arg[5] = in->lambda_d;
   work->arg[6] = in->f_meas;
   work->arg[7] = in->z;

@@ -101,11 +101,11 @@ extern "C" {
 #define HAND_PEN_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define HAND_PEN_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* hand_pen_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* hand_pen_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[9];  /* qd[9] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[9];  /* q_dot[9] joint velocity (nv) [rad/s|m/s] */
 } hand_pen_dynamics_in;
 typedef struct {
   casadi_real M[81];  /* M[9x9] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -113,7 +113,7 @@ typedef struct {
   casadi_real g[9];  /* g[9] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[54];  /* J[6x9] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } hand_pen_dynamics_out;
 typedef struct {
   const casadi_real* arg[hand_pen_dynamics_SZ_ARG];
@@ -129,11 +129,11 @@ int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pe
 /* sizeof of hand_pen_dynamics_in (which = 0), hand_pen_dynamics_out (1), hand_pen_dynamics_workspace (2); 0 otherwise. */
 size_t hand_pen_dynamics_sizeof(int which);
 
-/* hand_pen_grasp(q, qd) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual); derived in hybridgen.derive.schemes.multifinger.
+/* hand_pen_grasp(q, q_dot) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual); derived in hybridgen.derive.schemes.multifinger.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[9];  /* qd[9] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[9];  /* q_dot[9] joint velocity (nv) [rad/s|m/s] */
 } hand_pen_grasp_in;
 typedef struct {
   casadi_real G[54];  /* G[6x9] grasp matrix (6 x 3m): object wrench at the centre of mass = G f_c [1, m] */
@@ -159,14 +159,14 @@ int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_gras
 /* sizeof of hand_pen_grasp_in (which = 0), hand_pen_grasp_out (1), hand_pen_grasp_workspace (2); 0 otherwise. */
 size_t hand_pen_grasp_sizeof(int which);
 
-/* hand_pen_hand_control(q, qd, u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, grasp_residual, pivot_ratio); derived in hybridgen.derive.schemes.multifinger.
+/* hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, grasp_residual, pivot_ratio); derived in hybridgen.derive.schemes.multifinger.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[9];  /* qd[9] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[9];  /* q_dot[9] joint velocity (nv) [rad/s|m/s] */
   casadi_real u_d[5];  /* u_d[5] desired surface parameters [various] */
-  casadi_real ud_d[5];  /* ud_d[5] desired parameter rates [various] */
-  casadi_real udd_d[5];  /* udd_d[5] desired parameter accelerations [various] */
+  casadi_real u_dot_d[5];  /* u_dot_d[5] desired parameter rates [various] */
+  casadi_real u_ddot_d[5];  /* u_ddot_d[5] desired parameter accelerations [various] */
   casadi_real lambda_d[1];  /* lambda_d[1] desired contact force parameters [N, N m] */
   casadi_real f_meas[6];  /* f_meas[6] measured wrench the tool applies to the surface, LWA at p_o [N, N m] */
   casadi_real z[1];  /* z[1] force-error integrator state [N s] */

@@ -81,7 +81,7 @@ static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {6, 6, 1};
 static const casadi_int casadi_s6[3] = {7, 70, 1};
 
-/* panda_dynamics:(q[7],qd[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],Jdot_qd[6]) */
+/* panda_dynamics:(q[7],q_dot[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2385,7 +2385,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2397,7 +2397,7 @@ CASADI_SYMBOL_EXPORT const char* panda_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -2438,7 +2438,7 @@ CASADI_SYMBOL_EXPORT int panda_dynamics_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* panda_inverse_dynamics:(q[7],qd[7],qdd[7])->(tau[7]) */
+/* panda_inverse_dynamics:(q[7],q_dot[7],q_ddot[7])->(tau[7]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -3560,8 +3560,8 @@ CASADI_SYMBOL_EXPORT casadi_real panda_inverse_dynamics_default_in(casadi_int i)
 CASADI_SYMBOL_EXPORT const char* panda_inverse_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
-    case 2: return "qdd";
+    case 1: return "q_dot";
+    case 2: return "q_ddot";
     default: return 0;
   }
 }
@@ -3605,7 +3605,7 @@ CASADI_SYMBOL_EXPORT int panda_inverse_dynamics_work_bytes(casadi_int *sz_arg, c
   return 0;
 }
 
-/* panda_coriolis:(q[7],qd[7])->(C[7x7],Mdot[7x7]) */
+/* panda_coriolis:(q[7],q_dot[7])->(C[7x7],M_dot[7x7]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -7165,7 +7165,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_coriolis_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_coriolis_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -7173,7 +7173,7 @@ CASADI_SYMBOL_EXPORT const char* panda_coriolis_name_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_coriolis_name_out(casadi_int i) {
   switch (i) {
     case 0: return "C";
-    case 1: return "Mdot";
+    case 1: return "M_dot";
     default: return 0;
   }
 }
@@ -7702,7 +7702,7 @@ CASADI_SYMBOL_EXPORT int panda_euler_pose_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* panda_regressor:(q[7],qd[7],qdd[7])->(Y[7x70]) */
+/* panda_regressor:(q[7],q_dot[7],q_ddot[7])->(Y[7x70]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -10917,8 +10917,8 @@ CASADI_SYMBOL_EXPORT casadi_real panda_regressor_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_regressor_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
-    case 2: return "qdd";
+    case 1: return "q_dot";
+    case 2: return "q_ddot";
     default: return 0;
   }
 }
@@ -10991,23 +10991,23 @@ static void panda_dynamics_zero(panda_dynamics_out* out) {
   for (k = 0; k < 7; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 42; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int panda_dynamics_eval(const panda_dynamics_in* in, panda_dynamics_out* out, panda_dynamics_workspace* work) {
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_dynamics_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->qd, 7)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (panda_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_dynamics_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->M, 49) || !panda_finite(out->h, 7) || !panda_finite(out->g, 7) || !panda_finite(out->oMf, 16) || !panda_finite(out->J, 42) || !panda_finite(out->Jdot_qd, 6)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out->M, 49) || !panda_finite(out->h, 7) || !panda_finite(out->g, 7) || !panda_finite(out->oMf, 16) || !panda_finite(out->J, 42) || !panda_finite(out->J_dot_q_dot, 6)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
   return PANDA_STATUS_OK;
 }
 
@@ -11040,10 +11040,10 @@ static void panda_inverse_dynamics_zero(panda_inverse_dynamics_out* out) {
 int panda_inverse_dynamics_eval(const panda_inverse_dynamics_in* in, panda_inverse_dynamics_out* out, panda_inverse_dynamics_workspace* work) {
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->qd, 7) || !panda_finite(in->qdd, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7) || !panda_finite(in->q_ddot, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
-  work->arg[2] = in->qdd;
+  work->arg[1] = in->q_dot;
+  work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (panda_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_EVAL_FAILED; }
   if (!panda_finite(out->tau, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
@@ -11074,19 +11074,19 @@ size_t panda_inverse_dynamics_sizeof(int which) {
 static void panda_coriolis_zero(panda_coriolis_out* out) {
   int k;
   for (k = 0; k < 49; ++k) out->C[k] = 0;
-  for (k = 0; k < 49; ++k) out->Mdot[k] = 0;
+  for (k = 0; k < 49; ++k) out->M_dot[k] = 0;
 }
 
 int panda_coriolis_eval(const panda_coriolis_in* in, panda_coriolis_out* out, panda_coriolis_workspace* work) {
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_coriolis_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->qd, 7)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->C;
-  work->res[1] = out->Mdot;
+  work->res[1] = out->M_dot;
   if (panda_coriolis(work->arg, work->res, work->iw, work->w, 0)) { panda_coriolis_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->C, 49) || !panda_finite(out->Mdot, 49)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out->C, 49) || !panda_finite(out->M_dot, 49)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
   return PANDA_STATUS_OK;
 }
 
@@ -11160,10 +11160,10 @@ static void panda_regressor_zero(panda_regressor_out* out) {
 int panda_regressor_eval(const panda_regressor_in* in, panda_regressor_out* out, panda_regressor_workspace* work) {
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regressor_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->qd, 7) || !panda_finite(in->qdd, 7)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7) || !panda_finite(in->q_ddot, 7)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
-  work->arg[2] = in->qdd;
+  work->arg[1] = in->q_dot;
+  work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (panda_regressor(work->arg, work->res, work->iw, work->w, 0)) { panda_regressor_zero(out); return PANDA_STATUS_EVAL_FAILED; }
   if (!panda_finite(out->Y, 490)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }

@@ -137,11 +137,11 @@ extern "C" {
 #define PANDA_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define PANDA_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* panda_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* panda_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
 } panda_dynamics_in;
 typedef struct {
   casadi_real M[49];  /* M[7x7] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -149,7 +149,7 @@ typedef struct {
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_dynamics_out;
 typedef struct {
   const casadi_real* arg[panda_dynamics_SZ_ARG];
@@ -165,12 +165,12 @@ int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamic
 /* sizeof of panda_dynamics_in (which = 0), panda_dynamics_out (1), panda_dynamics_workspace (2); 0 otherwise. */
 size_t panda_dynamics_sizeof(int which);
 
-/* panda_inverse_dynamics(q, qd, qdd) -> (tau); derived in hybridgen.derive.robot.
+/* panda_inverse_dynamics(q, q_dot, q_ddot) -> (tau); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
-  casadi_real qdd[7];  /* qdd[7] joint acceleration (nv) [rad/s^2|m/s^2] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_ddot[7];  /* q_ddot[7] joint acceleration (nv) [rad/s^2|m/s^2] */
 } panda_inverse_dynamics_in;
 typedef struct {
   casadi_real tau[7];  /* tau[7] joint torque/force (nv) [N m|N] */
@@ -189,15 +189,15 @@ int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* i
 /* sizeof of panda_inverse_dynamics_in (which = 0), panda_inverse_dynamics_out (1), panda_inverse_dynamics_workspace (2); 0 otherwise. */
 size_t panda_inverse_dynamics_sizeof(int which);
 
-/* panda_coriolis(q, qd) -> (C, Mdot); derived in hybridgen.derive.robot.
+/* panda_coriolis(q, q_dot) -> (C, M_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
 } panda_coriolis_in;
 typedef struct {
   casadi_real C[49];  /* C[7x7] Coriolis matrix, Christoffel form [N m s|N s] */
-  casadi_real Mdot[49];  /* Mdot[7x7] time derivative of M along qd [kg m^2/s|kg/s] */
+  casadi_real M_dot[49];  /* M_dot[7x7] time derivative of M along q_dot [kg m^2/s|kg/s] */
 } panda_coriolis_out;
 typedef struct {
   const casadi_real* arg[panda_coriolis_SZ_ARG];
@@ -237,12 +237,12 @@ int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_eul
 /* sizeof of panda_euler_pose_in (which = 0), panda_euler_pose_out (1), panda_euler_pose_workspace (2); 0 otherwise. */
 size_t panda_euler_pose_sizeof(int which);
 
-/* panda_regressor(q, qd, qdd) -> (Y); derived in hybridgen.derive.robot.
+/* panda_regressor(q, q_dot, q_ddot) -> (Y); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
-  casadi_real qdd[7];  /* qdd[7] joint acceleration (nv) [rad/s^2|m/s^2] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_ddot[7];  /* q_ddot[7] joint acceleration (nv) [rad/s^2|m/s^2] */
 } panda_regressor_in;
 typedef struct {
   casadi_real Y[490];  /* Y[7x70] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [various] */

@@ -114,7 +114,7 @@ static const casadi_int casadi_s6[3] = {6, 6, 1};
 static const casadi_int casadi_s7[3] = {1, 1, 1};
 static const casadi_int casadi_s8[3] = {3, 1, 1};
 
-/* panda_plane_dynamics:(q[7],qd[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],Jdot_qd[6]) */
+/* panda_plane_dynamics:(q[7],q_dot[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2418,7 +2418,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_plane_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_plane_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2430,7 +2430,7 @@ CASADI_SYMBOL_EXPORT const char* panda_plane_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -2471,7 +2471,7 @@ CASADI_SYMBOL_EXPORT int panda_plane_dynamics_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* panda_plane_contact:(q[7],qd[7],v_e[6])->(N[6x3],T[6x3],Tdot_beta[6],theta[6]) */
+/* panda_plane_contact:(q[7],q_dot[7],v_e[6])->(N[6x3],T[6x3],T_dot_beta[6],theta[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3373,7 +3373,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_plane_contact_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_plane_contact_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "v_e";
     default: return 0;
   }
@@ -3383,7 +3383,7 @@ CASADI_SYMBOL_EXPORT const char* panda_plane_contact_name_out(casadi_int i) {
   switch (i) {
     case 0: return "N";
     case 1: return "T";
-    case 2: return "Tdot_beta";
+    case 2: return "T_dot_beta";
     case 3: return "theta";
     default: return 0;
   }
@@ -3424,7 +3424,7 @@ CASADI_SYMBOL_EXPORT int panda_plane_contact_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* panda_plane_decoupled_control:(q[7],qd[7],N[6x3],T[6x3],Tdot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_u[6],f_cu[6],tau_0[7])->(tau[7],f[6],theta_dot_comm[6],f_ccomm[6],pivot_ratio) */
+/* panda_plane_decoupled_control:(q[7],q_dot[7],N[6x3],T[6x3],T_dot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_prime_u[6],f_c_u[6],tau_0[7])->(tau[7],f[6],theta_dot_prime_cmd[6],f_c_cmd[6],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -7723,16 +7723,16 @@ CASADI_SYMBOL_EXPORT casadi_real panda_plane_decoupled_control_default_in(casadi
 CASADI_SYMBOL_EXPORT const char* panda_plane_decoupled_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "N";
     case 3: return "T";
-    case 4: return "Tdot_beta";
+    case 4: return "T_dot_beta";
     case 5: return "Phi_e";
     case 6: return "b_e";
     case 7: return "A";
     case 8: return "B";
-    case 9: return "theta_dot_u";
-    case 10: return "f_cu";
+    case 9: return "theta_dot_prime_u";
+    case 10: return "f_c_u";
     case 11: return "tau_0";
     default: return 0;
   }
@@ -7742,8 +7742,8 @@ CASADI_SYMBOL_EXPORT const char* panda_plane_decoupled_control_name_out(casadi_i
   switch (i) {
     case 0: return "tau";
     case 1: return "f";
-    case 2: return "theta_dot_comm";
-    case 3: return "f_ccomm";
+    case 2: return "theta_dot_prime_cmd";
+    case 3: return "f_c_cmd";
     case 4: return "pivot_ratio";
     default: return 0;
   }
@@ -7794,7 +7794,7 @@ CASADI_SYMBOL_EXPORT int panda_plane_decoupled_control_work_bytes(casadi_int *sz
   return 0;
 }
 
-/* panda_plane_force_loop:(f_meas[6],theta[6],N[6x3],Lambda_0o[6x6],alpha_d[3],z[3],k_p[3],k_i[3],dt)->(alpha_meas[3],f_cu[6],z_next[3],power,power_projected,pivot_ratio) */
+/* panda_plane_force_loop:(f_meas[6],theta[6],N[6x3],Lambda_0o[6x6],alpha_d[3],z[3],k_p[3],k_i[3],dt)->(alpha_meas[3],f_c_u[6],z_next[3],power,power_projected,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -8518,7 +8518,7 @@ CASADI_SYMBOL_EXPORT const char* panda_plane_force_loop_name_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_plane_force_loop_name_out(casadi_int i) {
   switch (i) {
     case 0: return "alpha_meas";
-    case 1: return "f_cu";
+    case 1: return "f_c_u";
     case 2: return "z_next";
     case 3: return "power";
     case 4: return "power_projected";
@@ -8615,23 +8615,23 @@ static void panda_plane_dynamics_zero(panda_plane_dynamics_out* out) {
   for (k = 0; k < 7; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 42; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int panda_plane_dynamics_eval(const panda_plane_dynamics_in* in, panda_plane_dynamics_out* out, panda_plane_dynamics_workspace* work) {
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->qd, 7)) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->q_dot, 7)) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (panda_plane_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_EVAL_FAILED; }
-  if (!panda_plane_finite(out->M, 49) || !panda_plane_finite(out->h, 7) || !panda_plane_finite(out->g, 7) || !panda_plane_finite(out->oMf, 16) || !panda_plane_finite(out->J, 42) || !panda_plane_finite(out->Jdot_qd, 6)) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_plane_finite(out->M, 49) || !panda_plane_finite(out->h, 7) || !panda_plane_finite(out->g, 7) || !panda_plane_finite(out->oMf, 16) || !panda_plane_finite(out->J, 42) || !panda_plane_finite(out->J_dot_q_dot, 6)) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
   return PANDA_PLANE_STATUS_OK;
 }
 
@@ -8660,23 +8660,23 @@ static void panda_plane_contact_zero(panda_plane_contact_out* out) {
   int k;
   for (k = 0; k < 18; ++k) out->N[k] = 0;
   for (k = 0; k < 18; ++k) out->T[k] = 0;
-  for (k = 0; k < 6; ++k) out->Tdot_beta[k] = 0;
+  for (k = 0; k < 6; ++k) out->T_dot_beta[k] = 0;
   for (k = 0; k < 6; ++k) out->theta[k] = 0;
 }
 
 int panda_plane_contact_eval(const panda_plane_contact_in* in, panda_plane_contact_out* out, panda_plane_contact_workspace* work) {
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->qd, 7) || !panda_plane_finite(in->v_e, 6)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->q_dot, 7) || !panda_plane_finite(in->v_e, 6)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
   work->res[0] = out->N;
   work->res[1] = out->T;
-  work->res[2] = out->Tdot_beta;
+  work->res[2] = out->T_dot_beta;
   work->res[3] = out->theta;
   if (panda_plane_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_EVAL_FAILED; }
-  if (!panda_plane_finite(out->N, 18) || !panda_plane_finite(out->T, 18) || !panda_plane_finite(out->Tdot_beta, 6) || !panda_plane_finite(out->theta, 6)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_plane_finite(out->N, 18) || !panda_plane_finite(out->T, 18) || !panda_plane_finite(out->T_dot_beta, 6) || !panda_plane_finite(out->theta, 6)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
   return PANDA_PLANE_STATUS_OK;
 }
 
@@ -8705,38 +8705,38 @@ static void panda_plane_decoupled_control_zero(panda_plane_decoupled_control_out
   int k;
   for (k = 0; k < 7; ++k) out->tau[k] = 0;
   for (k = 0; k < 6; ++k) out->f[k] = 0;
-  for (k = 0; k < 6; ++k) out->theta_dot_comm[k] = 0;
-  for (k = 0; k < 6; ++k) out->f_ccomm[k] = 0;
+  for (k = 0; k < 6; ++k) out->theta_dot_prime_cmd[k] = 0;
+  for (k = 0; k < 6; ++k) out->f_c_cmd[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
 int panda_plane_decoupled_control_eval(const panda_plane_decoupled_control_in* in, panda_plane_decoupled_control_out* out, panda_plane_decoupled_control_workspace* work) {
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->qd, 7) || !panda_plane_finite(in->N, 18) || !panda_plane_finite(in->T, 18) || !panda_plane_finite(in->Tdot_beta, 6) || !panda_plane_finite(in->Phi_e, 36) || !panda_plane_finite(in->b_e, 6) || !panda_plane_finite(in->A, 36) || !panda_plane_finite(in->B, 36) || !panda_plane_finite(in->theta_dot_u, 6) || !panda_plane_finite(in->f_cu, 6) || !panda_plane_finite(in->tau_0, 7)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->q_dot, 7) || !panda_plane_finite(in->N, 18) || !panda_plane_finite(in->T, 18) || !panda_plane_finite(in->T_dot_beta, 6) || !panda_plane_finite(in->Phi_e, 36) || !panda_plane_finite(in->b_e, 6) || !panda_plane_finite(in->A, 36) || !panda_plane_finite(in->B, 36) || !panda_plane_finite(in->theta_dot_prime_u, 6) || !panda_plane_finite(in->f_c_u, 6) || !panda_plane_finite(in->tau_0, 7)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
   if (!panda_plane_symmetric(in->Phi_e, 6)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
   if (!panda_plane_symmetric(in->A, 6)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
   if (!panda_plane_symmetric(in->B, 6)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->N;
   work->arg[3] = in->T;
-  work->arg[4] = in->Tdot_beta;
+  work->arg[4] = in->T_dot_beta;
   work->arg[5] = in->Phi_e;
   work->arg[6] = in->b_e;
   work->arg[7] = in->A;
   work->arg[8] = in->B;
-  work->arg[9] = in->theta_dot_u;
-  work->arg[10] = in->f_cu;
+  work->arg[9] = in->theta_dot_prime_u;
+  work->arg[10] = in->f_c_u;
   work->arg[11] = in->tau_0;
   work->res[0] = out->tau;
   work->res[1] = out->f;
-  work->res[2] = out->theta_dot_comm;
-  work->res[3] = out->f_ccomm;
+  work->res[2] = out->theta_dot_prime_cmd;
+  work->res[3] = out->f_c_cmd;
   work->res[4] = out->pivot_ratio;
   if (panda_plane_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_SINGULAR; }
-  if (!panda_plane_finite(out->tau, 7) || !panda_plane_finite(out->f, 6) || !panda_plane_finite(out->theta_dot_comm, 6) || !panda_plane_finite(out->f_ccomm, 6) || !panda_plane_finite(out->pivot_ratio, 1)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_plane_finite(out->tau, 7) || !panda_plane_finite(out->f, 6) || !panda_plane_finite(out->theta_dot_prime_cmd, 6) || !panda_plane_finite(out->f_c_cmd, 6) || !panda_plane_finite(out->pivot_ratio, 1)) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
   return PANDA_PLANE_STATUS_OK;
 }
 
@@ -8764,7 +8764,7 @@ size_t panda_plane_decoupled_control_sizeof(int which) {
 static void panda_plane_force_loop_zero(panda_plane_force_loop_out* out) {
   int k;
   for (k = 0; k < 3; ++k) out->alpha_meas[k] = 0;
-  for (k = 0; k < 6; ++k) out->f_cu[k] = 0;
+  for (k = 0; k < 6; ++k) out->f_c_u[k] = 0;
   for (k = 0; k < 3; ++k) out->z_next[k] = 0;
   for (k = 0; k < 1; ++k) out->power[k] = 0;
   for (k = 0; k < 1; ++k) out->power_projected[k] = 0;
@@ -8787,14 +8787,14 @@ int panda_plane_force_loop_eval(const panda_plane_force_loop_in* in, panda_plane
   work->arg[7] = in->k_i;
   work->arg[8] = in->dt;
   work->res[0] = out->alpha_meas;
-  work->res[1] = out->f_cu;
+  work->res[1] = out->f_c_u;
   work->res[2] = out->z_next;
   work->res[3] = out->power;
   work->res[4] = out->power_projected;
   work->res[5] = out->pivot_ratio;
   if (panda_plane_force_loop(work->arg, work->res, work->iw, work->w, 0)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_SINGULAR; }
-  if (!panda_plane_finite(out->alpha_meas, 3) || !panda_plane_finite(out->f_cu, 6) || !panda_plane_finite(out->z_next, 3) || !panda_plane_finite(out->power, 1) || !panda_plane_finite(out->power_projected, 1) || !panda_plane_finite(out->pivot_ratio, 1)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_plane_finite(out->alpha_meas, 3) || !panda_plane_finite(out->f_c_u, 6) || !panda_plane_finite(out->z_next, 3) || !panda_plane_finite(out->power, 1) || !panda_plane_finite(out->power_projected, 1) || !panda_plane_finite(out->pivot_ratio, 1)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }
   return PANDA_PLANE_STATUS_OK;
 }
 

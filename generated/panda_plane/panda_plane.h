@@ -119,11 +119,11 @@ extern "C" {
 #define PANDA_PLANE_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define PANDA_PLANE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* panda_plane_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* panda_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
 } panda_plane_dynamics_in;
 typedef struct {
   casadi_real M[49];  /* M[7x7] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -131,7 +131,7 @@ typedef struct {
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_plane_dynamics_out;
 typedef struct {
   const casadi_real* arg[panda_plane_dynamics_SZ_ARG];
@@ -147,18 +147,18 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 /* sizeof of panda_plane_dynamics_in (which = 0), panda_plane_dynamics_out (1), panda_plane_dynamics_workspace (2); 0 otherwise. */
 size_t panda_plane_dynamics_sizeof(int which);
 
-/* panda_plane_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
+/* panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } panda_plane_contact_in;
 typedef struct {
   casadi_real N[18];  /* N[6x3] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[18];  /* T[6x3] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */
-  casadi_real Tdot_beta[6];  /* Tdot_beta[6] velocity-product term of the acceleration constraint, N^T Tdot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
-  casadi_real theta[6];  /* theta[6] relative velocity J qd - v_e = T beta [m/s, rad/s] */
+  casadi_real T_dot_beta[6];  /* T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
+  casadi_real theta[6];  /* theta[6] relative velocity J q_dot - v_e = T beta [m/s, rad/s] */
 } panda_plane_contact_out;
 typedef struct {
   const casadi_real* arg[panda_plane_contact_SZ_ARG];
@@ -174,27 +174,27 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 /* sizeof of panda_plane_contact_in (which = 0), panda_plane_contact_out (1), panda_plane_contact_workspace (2); 0 otherwise. */
 size_t panda_plane_contact_sizeof(int which);
 
-/* panda_plane_decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0) -> (tau, f, theta_dot_comm, f_ccomm, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
+/* panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real N[18];  /* N[6x3] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[18];  /* T[6x3] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */
-  casadi_real Tdot_beta[6];  /* Tdot_beta[6] velocity-product term of the acceleration constraint, N^T Tdot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
+  casadi_real T_dot_beta[6];  /* T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
   casadi_real Phi_e[36];  /* Phi_e[6x6] environment inverse inertia, symmetric positive semi-definite [1/kg, 1/(kg m^2)] */
   casadi_real b_e[6];  /* b_e[6] environment bias acceleration [m/s^2, rad/s^2] */
   casadi_real A[36];  /* A[6x6] SPD map M6 -> F6 defining N' = A T (e.g. an inertia) [kg, kg m^2] */
   casadi_real B[36];  /* B[6x6] SPD map F6 -> M6 defining T' = B N (e.g. an inverse inertia) [1/kg, 1/(kg m^2)] */
-  casadi_real theta_dot_u[6];  /* theta_dot_u[6] unfiltered motion command [m/s^2, rad/s^2] */
-  casadi_real f_cu[6];  /* f_cu[6] unfiltered contact force command [N, N m] */
+  casadi_real theta_dot_prime_u[6];  /* theta_dot_prime_u[6] unfiltered motion command [m/s^2, rad/s^2] */
+  casadi_real f_c_u[6];  /* f_c_u[6] unfiltered contact force command [N, N m] */
   casadi_real tau_0[7];  /* tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms) [N m|N] */
 } panda_plane_decoupled_control_in;
 typedef struct {
   casadi_real tau[7];  /* tau[7] joint torque command [N m|N] */
   casadi_real f[6];  /* f[6] operational force command (tau = J^T f + null space) [N, N m] */
-  casadi_real theta_dot_comm[6];  /* theta_dot_comm[6] filtered motion command Omega_m(B) theta_dot_u [m/s^2, rad/s^2] */
-  casadi_real f_ccomm[6];  /* f_ccomm[6] filtered force command Omega_f(A) f_cu [N, N m] */
+  casadi_real theta_dot_prime_cmd[6];  /* theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u [m/s^2, rad/s^2] */
+  casadi_real f_c_cmd[6];  /* f_c_cmd[6] filtered force command Omega_f(A) f_c_u [N, N m] */
   casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR [1] */
 } panda_plane_decoupled_control_out;
 typedef struct {
@@ -211,11 +211,11 @@ int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled
 /* sizeof of panda_plane_decoupled_control_in (which = 0), panda_plane_decoupled_control_out (1), panda_plane_decoupled_control_workspace (2); 0 otherwise. */
 size_t panda_plane_decoupled_control_sizeof(int which);
 
-/* panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_cu, z_next, power, power_projected, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
+/* panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real f_meas[6];  /* f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame [N, N m] */
-  casadi_real theta[6];  /* theta[6] relative velocity J qd - v_e = T beta [m/s, rad/s] */
+  casadi_real theta[6];  /* theta[6] relative velocity J q_dot - v_e = T beta [m/s, rad/s] */
   casadi_real N[18];  /* N[6x3] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real Lambda_0o[36];  /* Lambda_0o[6x6] spatial inertia of the held object, LWA at the operational frame [kg, kg m^2] */
   casadi_real alpha_d[3];  /* alpha_d[3] desired contact force magnitudes [N] */
@@ -226,7 +226,7 @@ typedef struct {
 } panda_plane_force_loop_in;
 typedef struct {
   casadi_real alpha_meas[3];  /* alpha_meas[3] measured contact force magnitudes [N] */
-  casadi_real f_cu[6];  /* f_cu[6] unfiltered contact force command [N, N m] */
+  casadi_real f_c_u[6];  /* f_c_u[6] unfiltered contact force command [N, N m] */
   casadi_real z_next[3];  /* z_next[3] integrator state after this tick [N s] */
   casadi_real power[1];  /* power[1] power of the measured wrench [W] */
   casadi_real power_projected[1];  /* power_projected[1] power of the projected wrench: zero while the contacts hold [W] */

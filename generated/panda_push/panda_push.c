@@ -115,7 +115,7 @@ static const casadi_int casadi_s6[3] = {5, 1, 1};
 static const casadi_int casadi_s7[3] = {1, 1, 1};
 static const casadi_int casadi_s8[3] = {6, 6, 1};
 
-/* panda_push_dynamics:(q[7],qd[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],Jdot_qd[6]) */
+/* panda_push_dynamics:(q[7],q_dot[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2419,7 +2419,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_push_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_push_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2431,7 +2431,7 @@ CASADI_SYMBOL_EXPORT const char* panda_push_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -2472,7 +2472,7 @@ CASADI_SYMBOL_EXPORT int panda_push_dynamics_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* panda_push_contact:(q[7],qd[7],v_e[6])->(N[6],T[6x5],Tdot_beta[6],theta[6]) */
+/* panda_push_contact:(q[7],q_dot[7],v_e[6])->(N[6],T[6x5],T_dot_beta[6],theta[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2846,7 +2846,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_push_contact_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_push_contact_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "v_e";
     default: return 0;
   }
@@ -2856,7 +2856,7 @@ CASADI_SYMBOL_EXPORT const char* panda_push_contact_name_out(casadi_int i) {
   switch (i) {
     case 0: return "N";
     case 1: return "T";
-    case 2: return "Tdot_beta";
+    case 2: return "T_dot_beta";
     case 3: return "theta";
     default: return 0;
   }
@@ -2897,7 +2897,7 @@ CASADI_SYMBOL_EXPORT int panda_push_contact_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* panda_push_unknown_env_control:(q[7],qd[7],S1[6x5],T2[6],u_m[5],u_f,tau_0[7])->(tau[7],f_r[6],Phi_r[6x6],b_r[6],T1[6x5],S2[6],Phi_22_r,pivot_ratio) */
+/* panda_push_unknown_env_control:(q[7],q_dot[7],S1[6x5],T2[6],u_m[5],u_f,tau_0[7])->(tau[7],f_r[6],Phi_r[6x6],b_r[6],T1[6x5],S2[6],Phi_22_r,pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -7526,7 +7526,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_push_unknown_env_control_default_in(casad
 CASADI_SYMBOL_EXPORT const char* panda_push_unknown_env_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "S1";
     case 3: return "T2";
     case 4: return "u_m";
@@ -11318,23 +11318,23 @@ static void panda_push_dynamics_zero(panda_push_dynamics_out* out) {
   for (k = 0; k < 7; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 42; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work) {
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->qd, 7)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (panda_push_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
-  if (!panda_push_finite(out->M, 49) || !panda_push_finite(out->h, 7) || !panda_push_finite(out->g, 7) || !panda_push_finite(out->oMf, 16) || !panda_push_finite(out->J, 42) || !panda_push_finite(out->Jdot_qd, 6)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out->M, 49) || !panda_push_finite(out->h, 7) || !panda_push_finite(out->g, 7) || !panda_push_finite(out->oMf, 16) || !panda_push_finite(out->J, 42) || !panda_push_finite(out->J_dot_q_dot, 6)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
   return PANDA_PUSH_STATUS_OK;
 }
 
@@ -11363,23 +11363,23 @@ static void panda_push_contact_zero(panda_push_contact_out* out) {
   int k;
   for (k = 0; k < 6; ++k) out->N[k] = 0;
   for (k = 0; k < 30; ++k) out->T[k] = 0;
-  for (k = 0; k < 6; ++k) out->Tdot_beta[k] = 0;
+  for (k = 0; k < 6; ++k) out->T_dot_beta[k] = 0;
   for (k = 0; k < 6; ++k) out->theta[k] = 0;
 }
 
 int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work) {
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->qd, 7) || !panda_push_finite(in->v_e, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->v_e, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
   work->res[0] = out->N;
   work->res[1] = out->T;
-  work->res[2] = out->Tdot_beta;
+  work->res[2] = out->T_dot_beta;
   work->res[3] = out->theta;
   if (panda_push_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
-  if (!panda_push_finite(out->N, 6) || !panda_push_finite(out->T, 30) || !panda_push_finite(out->Tdot_beta, 6) || !panda_push_finite(out->theta, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out->N, 6) || !panda_push_finite(out->T, 30) || !panda_push_finite(out->T_dot_beta, 6) || !panda_push_finite(out->theta, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
   return PANDA_PUSH_STATUS_OK;
 }
 
@@ -11419,9 +11419,9 @@ static void panda_push_unknown_env_control_zero(panda_push_unknown_env_control_o
 int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work) {
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_control_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->qd, 7) || !panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->u_m, 5) || !panda_push_finite(in->u_f, 1) || !panda_push_finite(in->tau_0, 7)) { panda_push_unknown_env_control_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->u_m, 5) || !panda_push_finite(in->u_f, 1) || !panda_push_finite(in->tau_0, 7)) { panda_push_unknown_env_control_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->S1;
   work->arg[3] = in->T2;
   work->arg[4] = in->u_m;

@@ -137,11 +137,11 @@ extern "C" {
 #define PANDA_PUSH_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define PANDA_PUSH_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* panda_push_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* panda_push_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
 } panda_push_dynamics_in;
 typedef struct {
   casadi_real M[49];  /* M[7x7] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -149,7 +149,7 @@ typedef struct {
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_push_dynamics_out;
 typedef struct {
   const casadi_real* arg[panda_push_dynamics_SZ_ARG];
@@ -165,18 +165,18 @@ int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, pan
 /* sizeof of panda_push_dynamics_in (which = 0), panda_push_dynamics_out (1), panda_push_dynamics_workspace (2); 0 otherwise. */
 size_t panda_push_dynamics_sizeof(int which);
 
-/* panda_push_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
+/* panda_push_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } panda_push_contact_in;
 typedef struct {
   casadi_real N[6];  /* N[6] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[30];  /* T[6x5] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */
-  casadi_real Tdot_beta[6];  /* Tdot_beta[6] velocity-product term of the acceleration constraint, N^T Tdot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
-  casadi_real theta[6];  /* theta[6] relative velocity J qd - v_e = T beta [m/s, rad/s] */
+  casadi_real T_dot_beta[6];  /* T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
+  casadi_real theta[6];  /* theta[6] relative velocity J q_dot - v_e = T beta [m/s, rad/s] */
 } panda_push_contact_out;
 typedef struct {
   const casadi_real* arg[panda_push_contact_SZ_ARG];
@@ -192,11 +192,11 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 /* sizeof of panda_push_contact_in (which = 0), panda_push_contact_out (1), panda_push_contact_workspace (2); 0 otherwise. */
 size_t panda_push_contact_sizeof(int which);
 
-/* panda_push_unknown_env_control(q, qd, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio); derived in hybridgen.derive.schemes.unknown_environment.
+/* panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio); derived in hybridgen.derive.schemes.unknown_environment.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[7];  /* q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[7];  /* qd[7] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real S1[30];  /* S1[6x5] motion freedoms of the contact (6 x (6-d)) [1, 1/m] */
   casadi_real T2[6];  /* T2[6] constraint directions (6 x d), S1^T T2 = 0 [1, m] */
   casadi_real u_m[5];  /* u_m[5] motion control signal (6-d): commands a1^r [various] */

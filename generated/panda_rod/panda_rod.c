@@ -122,7 +122,7 @@ static const casadi_int casadi_s8[3] = {4, 1, 1};
 static const casadi_int casadi_s9[3] = {2, 1, 1};
 static const casadi_int casadi_s10[3] = {1, 1, 1};
 
-/* panda_rod_dynamics:(q[7],qd[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],Jdot_qd[6]) */
+/* panda_rod_dynamics:(q[7],q_dot[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2427,7 +2427,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_rod_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_rod_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2439,7 +2439,7 @@ CASADI_SYMBOL_EXPORT const char* panda_rod_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -2480,7 +2480,7 @@ CASADI_SYMBOL_EXPORT int panda_rod_dynamics_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* panda_rod_contact:(q[7],qd[7],v_e[6])->(N[6x2],T[6x4],Tdot_beta[6],theta[6]) */
+/* panda_rod_contact:(q[7],q_dot[7],v_e[6])->(N[6x2],T[6x4],T_dot_beta[6],theta[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -3431,7 +3431,7 @@ CASADI_SYMBOL_EXPORT casadi_real panda_rod_contact_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_rod_contact_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "v_e";
     default: return 0;
   }
@@ -3441,7 +3441,7 @@ CASADI_SYMBOL_EXPORT const char* panda_rod_contact_name_out(casadi_int i) {
   switch (i) {
     case 0: return "N";
     case 1: return "T";
-    case 2: return "Tdot_beta";
+    case 2: return "T_dot_beta";
     case 3: return "theta";
     default: return 0;
   }
@@ -3482,7 +3482,7 @@ CASADI_SYMBOL_EXPORT int panda_rod_contact_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* panda_rod_contact_dynamics:(q[7],qd[7],f[6],N[6x2],T[6x4],Tdot_beta[6],Phi_e[6x6],b_e[6])->(Lambda_0[6x6],mu_p[6],Lambda_rel[6x6],f_prime[6],beta_dot[4],alpha[2],theta_dot_prime[6],f_c[6],pivot_ratio) */
+/* panda_rod_contact_dynamics:(q[7],q_dot[7],f[6],N[6x2],T[6x4],T_dot_beta[6],Phi_e[6x6],b_e[6])->(Lambda_0[6x6],mu_p[6],Lambda_rel[6x6],f_prime[6],beta_dot[4],alpha[2],theta_dot_prime[6],f_c[6],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -9129,11 +9129,11 @@ CASADI_SYMBOL_EXPORT casadi_real panda_rod_contact_dynamics_default_in(casadi_in
 CASADI_SYMBOL_EXPORT const char* panda_rod_contact_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "f";
     case 3: return "N";
     case 4: return "T";
-    case 5: return "Tdot_beta";
+    case 5: return "T_dot_beta";
     case 6: return "Phi_e";
     case 7: return "b_e";
     default: return 0;
@@ -9200,7 +9200,7 @@ CASADI_SYMBOL_EXPORT int panda_rod_contact_dynamics_work_bytes(casadi_int *sz_ar
   return 0;
 }
 
-/* panda_rod_decoupled_control:(q[7],qd[7],N[6x2],T[6x4],Tdot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_u[6],f_cu[6],tau_0[7])->(tau[7],f[6],theta_dot_comm[6],f_ccomm[6],pivot_ratio) */
+/* panda_rod_decoupled_control:(q[7],q_dot[7],N[6x2],T[6x4],T_dot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_prime_u[6],f_c_u[6],tau_0[7])->(tau[7],f[6],theta_dot_prime_cmd[6],f_c_cmd[6],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -13522,16 +13522,16 @@ CASADI_SYMBOL_EXPORT casadi_real panda_rod_decoupled_control_default_in(casadi_i
 CASADI_SYMBOL_EXPORT const char* panda_rod_decoupled_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "N";
     case 3: return "T";
-    case 4: return "Tdot_beta";
+    case 4: return "T_dot_beta";
     case 5: return "Phi_e";
     case 6: return "b_e";
     case 7: return "A";
     case 8: return "B";
-    case 9: return "theta_dot_u";
-    case 10: return "f_cu";
+    case 9: return "theta_dot_prime_u";
+    case 10: return "f_c_u";
     case 11: return "tau_0";
     default: return 0;
   }
@@ -13541,8 +13541,8 @@ CASADI_SYMBOL_EXPORT const char* panda_rod_decoupled_control_name_out(casadi_int
   switch (i) {
     case 0: return "tau";
     case 1: return "f";
-    case 2: return "theta_dot_comm";
-    case 3: return "f_ccomm";
+    case 2: return "theta_dot_prime_cmd";
+    case 3: return "f_c_cmd";
     case 4: return "pivot_ratio";
     default: return 0;
   }
@@ -13593,7 +13593,7 @@ CASADI_SYMBOL_EXPORT int panda_rod_decoupled_control_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* panda_rod_force_loop:(f_meas[6],theta[6],N[6x2],Lambda_0o[6x6],alpha_d[2],z[2],k_p[2],k_i[2],dt)->(alpha_meas[2],f_cu[6],z_next[2],power,power_projected,pivot_ratio) */
+/* panda_rod_force_loop:(f_meas[6],theta[6],N[6x2],Lambda_0o[6x6],alpha_d[2],z[2],k_p[2],k_i[2],dt)->(alpha_meas[2],f_c_u[6],z_next[2],power,power_projected,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -14133,7 +14133,7 @@ CASADI_SYMBOL_EXPORT const char* panda_rod_force_loop_name_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* panda_rod_force_loop_name_out(casadi_int i) {
   switch (i) {
     case 0: return "alpha_meas";
-    case 1: return "f_cu";
+    case 1: return "f_c_u";
     case 2: return "z_next";
     case 3: return "power";
     case 4: return "power_projected";
@@ -17607,7 +17607,7 @@ CASADI_SYMBOL_EXPORT int panda_rod_projections_work_bytes(casadi_int *sz_arg, ca
   return 0;
 }
 
-/* panda_rod_projections_general:(N[6x2],T[6x4],N_prime[6x4],T_prime[6x2])->(Omega_f_bar_3[6x6],Omega_m_bar_4[6x6]) */
+/* panda_rod_projections_general:(N[6x2],T[6x4],N_prime[6x4],T_prime[6x2])->(Omega_f_bar_general[6x6],Omega_m_bar_general[6x6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -18829,8 +18829,8 @@ CASADI_SYMBOL_EXPORT const char* panda_rod_projections_general_name_in(casadi_in
 
 CASADI_SYMBOL_EXPORT const char* panda_rod_projections_general_name_out(casadi_int i) {
   switch (i) {
-    case 0: return "Omega_f_bar_3";
-    case 1: return "Omega_m_bar_4";
+    case 0: return "Omega_f_bar_general";
+    case 1: return "Omega_m_bar_general";
     default: return 0;
   }
 }
@@ -19276,23 +19276,23 @@ static void panda_rod_dynamics_zero(panda_rod_dynamics_out* out) {
   for (k = 0; k < 7; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 42; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work) {
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->qd, 7)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (panda_rod_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
-  if (!panda_rod_finite(out->M, 49) || !panda_rod_finite(out->h, 7) || !panda_rod_finite(out->g, 7) || !panda_rod_finite(out->oMf, 16) || !panda_rod_finite(out->J, 42) || !panda_rod_finite(out->Jdot_qd, 6)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out->M, 49) || !panda_rod_finite(out->h, 7) || !panda_rod_finite(out->g, 7) || !panda_rod_finite(out->oMf, 16) || !panda_rod_finite(out->J, 42) || !panda_rod_finite(out->J_dot_q_dot, 6)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
   return PANDA_ROD_STATUS_OK;
 }
 
@@ -19321,23 +19321,23 @@ static void panda_rod_contact_zero(panda_rod_contact_out* out) {
   int k;
   for (k = 0; k < 12; ++k) out->N[k] = 0;
   for (k = 0; k < 24; ++k) out->T[k] = 0;
-  for (k = 0; k < 6; ++k) out->Tdot_beta[k] = 0;
+  for (k = 0; k < 6; ++k) out->T_dot_beta[k] = 0;
   for (k = 0; k < 6; ++k) out->theta[k] = 0;
 }
 
 int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work) {
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->qd, 7) || !panda_rod_finite(in->v_e, 6)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->v_e, 6)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
   work->res[0] = out->N;
   work->res[1] = out->T;
-  work->res[2] = out->Tdot_beta;
+  work->res[2] = out->T_dot_beta;
   work->res[3] = out->theta;
   if (panda_rod_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
-  if (!panda_rod_finite(out->N, 12) || !panda_rod_finite(out->T, 24) || !panda_rod_finite(out->Tdot_beta, 6) || !panda_rod_finite(out->theta, 6)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out->N, 12) || !panda_rod_finite(out->T, 24) || !panda_rod_finite(out->T_dot_beta, 6) || !panda_rod_finite(out->theta, 6)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
   return PANDA_ROD_STATUS_OK;
 }
 
@@ -19378,14 +19378,14 @@ static void panda_rod_contact_dynamics_zero(panda_rod_contact_dynamics_out* out)
 int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work) {
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->qd, 7) || !panda_rod_finite(in->f, 6) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->Tdot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->f, 6) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->T_dot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   if (!panda_rod_symmetric(in->Phi_e, 6)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->f;
   work->arg[3] = in->N;
   work->arg[4] = in->T;
-  work->arg[5] = in->Tdot_beta;
+  work->arg[5] = in->T_dot_beta;
   work->arg[6] = in->Phi_e;
   work->arg[7] = in->b_e;
   work->res[0] = out->Lambda_0;
@@ -19428,38 +19428,38 @@ static void panda_rod_decoupled_control_zero(panda_rod_decoupled_control_out* ou
   int k;
   for (k = 0; k < 7; ++k) out->tau[k] = 0;
   for (k = 0; k < 6; ++k) out->f[k] = 0;
-  for (k = 0; k < 6; ++k) out->theta_dot_comm[k] = 0;
-  for (k = 0; k < 6; ++k) out->f_ccomm[k] = 0;
+  for (k = 0; k < 6; ++k) out->theta_dot_prime_cmd[k] = 0;
+  for (k = 0; k < 6; ++k) out->f_c_cmd[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
 int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work) {
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->qd, 7) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->Tdot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36) || !panda_rod_finite(in->theta_dot_u, 6) || !panda_rod_finite(in->f_cu, 6) || !panda_rod_finite(in->tau_0, 7)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->T_dot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36) || !panda_rod_finite(in->theta_dot_prime_u, 6) || !panda_rod_finite(in->f_c_u, 6) || !panda_rod_finite(in->tau_0, 7)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
   if (!panda_rod_symmetric(in->Phi_e, 6)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   if (!panda_rod_symmetric(in->A, 6)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   if (!panda_rod_symmetric(in->B, 6)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->N;
   work->arg[3] = in->T;
-  work->arg[4] = in->Tdot_beta;
+  work->arg[4] = in->T_dot_beta;
   work->arg[5] = in->Phi_e;
   work->arg[6] = in->b_e;
   work->arg[7] = in->A;
   work->arg[8] = in->B;
-  work->arg[9] = in->theta_dot_u;
-  work->arg[10] = in->f_cu;
+  work->arg[9] = in->theta_dot_prime_u;
+  work->arg[10] = in->f_c_u;
   work->arg[11] = in->tau_0;
   work->res[0] = out->tau;
   work->res[1] = out->f;
-  work->res[2] = out->theta_dot_comm;
-  work->res[3] = out->f_ccomm;
+  work->res[2] = out->theta_dot_prime_cmd;
+  work->res[3] = out->f_c_cmd;
   work->res[4] = out->pivot_ratio;
   if (panda_rod_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_SINGULAR; }
-  if (!panda_rod_finite(out->tau, 7) || !panda_rod_finite(out->f, 6) || !panda_rod_finite(out->theta_dot_comm, 6) || !panda_rod_finite(out->f_ccomm, 6) || !panda_rod_finite(out->pivot_ratio, 1)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out->tau, 7) || !panda_rod_finite(out->f, 6) || !panda_rod_finite(out->theta_dot_prime_cmd, 6) || !panda_rod_finite(out->f_c_cmd, 6) || !panda_rod_finite(out->pivot_ratio, 1)) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
   return PANDA_ROD_STATUS_OK;
 }
 
@@ -19487,7 +19487,7 @@ size_t panda_rod_decoupled_control_sizeof(int which) {
 static void panda_rod_force_loop_zero(panda_rod_force_loop_out* out) {
   int k;
   for (k = 0; k < 2; ++k) out->alpha_meas[k] = 0;
-  for (k = 0; k < 6; ++k) out->f_cu[k] = 0;
+  for (k = 0; k < 6; ++k) out->f_c_u[k] = 0;
   for (k = 0; k < 2; ++k) out->z_next[k] = 0;
   for (k = 0; k < 1; ++k) out->power[k] = 0;
   for (k = 0; k < 1; ++k) out->power_projected[k] = 0;
@@ -19510,14 +19510,14 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
   work->arg[7] = in->k_i;
   work->arg[8] = in->dt;
   work->res[0] = out->alpha_meas;
-  work->res[1] = out->f_cu;
+  work->res[1] = out->f_c_u;
   work->res[2] = out->z_next;
   work->res[3] = out->power;
   work->res[4] = out->power_projected;
   work->res[5] = out->pivot_ratio;
   if (panda_rod_force_loop(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_SINGULAR; }
-  if (!panda_rod_finite(out->alpha_meas, 2) || !panda_rod_finite(out->f_cu, 6) || !panda_rod_finite(out->z_next, 2) || !panda_rod_finite(out->power, 1) || !panda_rod_finite(out->power_projected, 1) || !panda_rod_finite(out->pivot_ratio, 1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out->alpha_meas, 2) || !panda_rod_finite(out->f_c_u, 6) || !panda_rod_finite(out->z_next, 2) || !panda_rod_finite(out->power, 1) || !panda_rod_finite(out->power_projected, 1) || !panda_rod_finite(out->pivot_ratio, 1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
   return PANDA_ROD_STATUS_OK;
 }
 
@@ -19595,8 +19595,8 @@ size_t panda_rod_projections_sizeof(int which) {
 
 static void panda_rod_projections_general_zero(panda_rod_projections_general_out* out) {
   int k;
-  for (k = 0; k < 36; ++k) out->Omega_f_bar_3[k] = 0;
-  for (k = 0; k < 36; ++k) out->Omega_m_bar_4[k] = 0;
+  for (k = 0; k < 36; ++k) out->Omega_f_bar_general[k] = 0;
+  for (k = 0; k < 36; ++k) out->Omega_m_bar_general[k] = 0;
 }
 
 int panda_rod_projections_general_eval(const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work) {
@@ -19607,10 +19607,10 @@ int panda_rod_projections_general_eval(const panda_rod_projections_general_in* i
   work->arg[1] = in->T;
   work->arg[2] = in->N_prime;
   work->arg[3] = in->T_prime;
-  work->res[0] = out->Omega_f_bar_3;
-  work->res[1] = out->Omega_m_bar_4;
+  work->res[0] = out->Omega_f_bar_general;
+  work->res[1] = out->Omega_m_bar_general;
   if (panda_rod_projections_general(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
-  if (!panda_rod_finite(out->Omega_f_bar_3, 36) || !panda_rod_finite(out->Omega_m_bar_4, 36)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out->Omega_f_bar_general, 36) || !panda_rod_finite(out->Omega_m_bar_general, 36)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
   return PANDA_ROD_STATUS_OK;
 }
 

@@ -75,7 +75,7 @@ static const casadi_int casadi_s1[3] = {6, 6, 1};
 static const casadi_int casadi_s2[3] = {4, 4, 1};
 static const casadi_int casadi_s3[3] = {6, 60, 1};
 
-/* ur5_dynamics:(q[6],qd[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],Jdot_qd[6]) */
+/* ur5_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1461,7 +1461,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -1473,7 +1473,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -1514,7 +1514,7 @@ CASADI_SYMBOL_EXPORT int ur5_dynamics_work_bytes(casadi_int *sz_arg, casadi_int*
   return 0;
 }
 
-/* ur5_inverse_dynamics:(q[6],qd[6],qdd[6])->(tau[6]) */
+/* ur5_inverse_dynamics:(q[6],q_dot[6],q_ddot[6])->(tau[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -2181,8 +2181,8 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_inverse_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_inverse_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
-    case 2: return "qdd";
+    case 1: return "q_dot";
+    case 2: return "q_ddot";
     default: return 0;
   }
 }
@@ -2226,7 +2226,7 @@ CASADI_SYMBOL_EXPORT int ur5_inverse_dynamics_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* ur5_coriolis:(q[6],qd[6])->(C[6x6],Mdot[6x6]) */
+/* ur5_coriolis:(q[6],q_dot[6])->(C[6x6],M_dot[6x6]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -3770,7 +3770,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_coriolis_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_coriolis_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -3778,7 +3778,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_coriolis_name_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_coriolis_name_out(casadi_int i) {
   switch (i) {
     case 0: return "C";
-    case 1: return "Mdot";
+    case 1: return "M_dot";
     default: return 0;
   }
 }
@@ -4222,7 +4222,7 @@ CASADI_SYMBOL_EXPORT int ur5_euler_pose_work_bytes(casadi_int *sz_arg, casadi_in
   return 0;
 }
 
-/* ur5_regressor:(q[6],qd[6],qdd[6])->(Y[6x60]) */
+/* ur5_regressor:(q[6],q_dot[6],q_ddot[6])->(Y[6x60]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -6150,8 +6150,8 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_regressor_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_regressor_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
-    case 2: return "qdd";
+    case 1: return "q_dot";
+    case 2: return "q_ddot";
     default: return 0;
   }
 }
@@ -6224,23 +6224,23 @@ static void ur5_dynamics_zero(ur5_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 36; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dynamics_workspace* work) {
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (ur5_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_dynamics_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->M, 36) || !ur5_finite(out->h, 6) || !ur5_finite(out->g, 6) || !ur5_finite(out->oMf, 16) || !ur5_finite(out->J, 36) || !ur5_finite(out->Jdot_qd, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->M, 36) || !ur5_finite(out->h, 6) || !ur5_finite(out->g, 6) || !ur5_finite(out->oMf, 16) || !ur5_finite(out->J, 36) || !ur5_finite(out->J_dot_q_dot, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 
@@ -6273,10 +6273,10 @@ static void ur5_inverse_dynamics_zero(ur5_inverse_dynamics_out* out) {
 int ur5_inverse_dynamics_eval(const ur5_inverse_dynamics_in* in, ur5_inverse_dynamics_out* out, ur5_inverse_dynamics_workspace* work) {
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6) || !ur5_finite(in->qdd, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6) || !ur5_finite(in->q_ddot, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
-  work->arg[2] = in->qdd;
+  work->arg[1] = in->q_dot;
+  work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (ur5_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_EVAL_FAILED; }
   if (!ur5_finite(out->tau, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
@@ -6307,19 +6307,19 @@ size_t ur5_inverse_dynamics_sizeof(int which) {
 static void ur5_coriolis_zero(ur5_coriolis_out* out) {
   int k;
   for (k = 0; k < 36; ++k) out->C[k] = 0;
-  for (k = 0; k < 36; ++k) out->Mdot[k] = 0;
+  for (k = 0; k < 36; ++k) out->M_dot[k] = 0;
 }
 
 int ur5_coriolis_eval(const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_coriolis_workspace* work) {
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_coriolis_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->C;
-  work->res[1] = out->Mdot;
+  work->res[1] = out->M_dot;
   if (ur5_coriolis(work->arg, work->res, work->iw, work->w, 0)) { ur5_coriolis_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->C, 36) || !ur5_finite(out->Mdot, 36)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out->C, 36) || !ur5_finite(out->M_dot, 36)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
   return UR5_STATUS_OK;
 }
 
@@ -6393,10 +6393,10 @@ static void ur5_regressor_zero(ur5_regressor_out* out) {
 int ur5_regressor_eval(const ur5_regressor_in* in, ur5_regressor_out* out, ur5_regressor_workspace* work) {
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regressor_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->qd, 6) || !ur5_finite(in->qdd, 6)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6) || !ur5_finite(in->q_ddot, 6)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
-  work->arg[2] = in->qdd;
+  work->arg[1] = in->q_dot;
+  work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (ur5_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_regressor_zero(out); return UR5_STATUS_EVAL_FAILED; }
   if (!ur5_finite(out->Y, 360)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }

@@ -137,11 +137,11 @@ extern "C" {
 #define UR5_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define UR5_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* ur5_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* ur5_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_dynamics_in;
 typedef struct {
   casadi_real M[36];  /* M[6x6] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -149,7 +149,7 @@ typedef struct {
   casadi_real g[6];  /* g[6] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[36];  /* J[6x6] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } ur5_dynamics_out;
 typedef struct {
   const casadi_real* arg[ur5_dynamics_SZ_ARG];
@@ -165,12 +165,12 @@ int ur5_dynamics_eval_batch(long n, const ur5_dynamics_in* in, ur5_dynamics_out*
 /* sizeof of ur5_dynamics_in (which = 0), ur5_dynamics_out (1), ur5_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_dynamics_sizeof(int which);
 
-/* ur5_inverse_dynamics(q, qd, qdd) -> (tau); derived in hybridgen.derive.robot.
+/* ur5_inverse_dynamics(q, q_dot, q_ddot) -> (tau); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
-  casadi_real qdd[6];  /* qdd[6] joint acceleration (nv) [rad/s^2|m/s^2] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_ddot[6];  /* q_ddot[6] joint acceleration (nv) [rad/s^2|m/s^2] */
 } ur5_inverse_dynamics_in;
 typedef struct {
   casadi_real tau[6];  /* tau[6] joint torque/force (nv) [N m|N] */
@@ -189,15 +189,15 @@ int ur5_inverse_dynamics_eval_batch(long n, const ur5_inverse_dynamics_in* in, u
 /* sizeof of ur5_inverse_dynamics_in (which = 0), ur5_inverse_dynamics_out (1), ur5_inverse_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_inverse_dynamics_sizeof(int which);
 
-/* ur5_coriolis(q, qd) -> (C, Mdot); derived in hybridgen.derive.robot.
+/* ur5_coriolis(q, q_dot) -> (C, M_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_coriolis_in;
 typedef struct {
   casadi_real C[36];  /* C[6x6] Coriolis matrix, Christoffel form [N m s|N s] */
-  casadi_real Mdot[36];  /* Mdot[6x6] time derivative of M along qd [kg m^2/s|kg/s] */
+  casadi_real M_dot[36];  /* M_dot[6x6] time derivative of M along q_dot [kg m^2/s|kg/s] */
 } ur5_coriolis_out;
 typedef struct {
   const casadi_real* arg[ur5_coriolis_SZ_ARG];
@@ -237,12 +237,12 @@ int ur5_euler_pose_eval_batch(long n, const ur5_euler_pose_in* in, ur5_euler_pos
 /* sizeof of ur5_euler_pose_in (which = 0), ur5_euler_pose_out (1), ur5_euler_pose_workspace (2); 0 otherwise. */
 size_t ur5_euler_pose_sizeof(int which);
 
-/* ur5_regressor(q, qd, qdd) -> (Y); derived in hybridgen.derive.robot.
+/* ur5_regressor(q, q_dot, q_ddot) -> (Y); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
-  casadi_real qdd[6];  /* qdd[6] joint acceleration (nv) [rad/s^2|m/s^2] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_ddot[6];  /* q_ddot[6] joint acceleration (nv) [rad/s^2|m/s^2] */
 } ur5_regressor_in;
 typedef struct {
   casadi_real Y[360];  /* Y[6x60] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [various] */

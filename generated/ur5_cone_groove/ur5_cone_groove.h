@@ -101,11 +101,11 @@ extern "C" {
 #define UR5_CONE_GROOVE_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* ur5_cone_groove_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* ur5_cone_groove_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_cone_groove_dynamics_in;
 typedef struct {
   casadi_real M[36];  /* M[6x6] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -113,7 +113,7 @@ typedef struct {
   casadi_real g[6];  /* g[6] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[36];  /* J[6x6] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } ur5_cone_groove_dynamics_out;
 typedef struct {
   const casadi_real* arg[ur5_cone_groove_dynamics_SZ_ARG];
@@ -129,18 +129,18 @@ int ur5_cone_groove_dynamics_eval_batch(long n, const ur5_cone_groove_dynamics_i
 /* sizeof of ur5_cone_groove_dynamics_in (which = 0), ur5_cone_groove_dynamics_out (1), ur5_cone_groove_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_cone_groove_dynamics_sizeof(int which);
 
-/* ur5_cone_groove_contact(q, qd, v_e) -> (N, T, Tdot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
+/* ur5_cone_groove_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real v_e[6];  /* v_e[6] velocity of the environment body, LWA at the operational frame [m/s, rad/s] */
 } ur5_cone_groove_contact_in;
 typedef struct {
   casadi_real N[24];  /* N[6x4] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[12];  /* T[6x2] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */
-  casadi_real Tdot_beta[6];  /* Tdot_beta[6] velocity-product term of the acceleration constraint, N^T Tdot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
-  casadi_real theta[6];  /* theta[6] relative velocity J qd - v_e = T beta [m/s, rad/s] */
+  casadi_real T_dot_beta[6];  /* T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
+  casadi_real theta[6];  /* theta[6] relative velocity J q_dot - v_e = T beta [m/s, rad/s] */
 } ur5_cone_groove_contact_out;
 typedef struct {
   const casadi_real* arg[ur5_cone_groove_contact_SZ_ARG];
@@ -156,27 +156,27 @@ int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in*
 /* sizeof of ur5_cone_groove_contact_in (which = 0), ur5_cone_groove_contact_out (1), ur5_cone_groove_contact_workspace (2); 0 otherwise. */
 size_t ur5_cone_groove_contact_sizeof(int which);
 
-/* ur5_cone_groove_decoupled_control(q, qd, N, T, Tdot_beta, Phi_e, b_e, A, B, theta_dot_u, f_cu, tau_0) -> (tau, f, theta_dot_comm, f_ccomm, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
+/* ur5_cone_groove_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio); derived in hybridgen.derive.schemes.general_contact.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real N[24];  /* N[6x4] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame [1, m] */
   casadi_real T[12];  /* T[6x2] contact tangents (6 x (6-r), motion vectors), N^T T = 0 [1, 1/m] */
-  casadi_real Tdot_beta[6];  /* Tdot_beta[6] velocity-product term of the acceleration constraint, N^T Tdot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
+  casadi_real T_dot_beta[6];  /* T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta [m/s^2, rad/s^2] */
   casadi_real Phi_e[36];  /* Phi_e[6x6] environment inverse inertia, symmetric positive semi-definite [1/kg, 1/(kg m^2)] */
   casadi_real b_e[6];  /* b_e[6] environment bias acceleration [m/s^2, rad/s^2] */
   casadi_real A[36];  /* A[6x6] SPD map M6 -> F6 defining N' = A T (e.g. an inertia) [kg, kg m^2] */
   casadi_real B[36];  /* B[6x6] SPD map F6 -> M6 defining T' = B N (e.g. an inverse inertia) [1/kg, 1/(kg m^2)] */
-  casadi_real theta_dot_u[6];  /* theta_dot_u[6] unfiltered motion command [m/s^2, rad/s^2] */
-  casadi_real f_cu[6];  /* f_cu[6] unfiltered contact force command [N, N m] */
+  casadi_real theta_dot_prime_u[6];  /* theta_dot_prime_u[6] unfiltered motion command [m/s^2, rad/s^2] */
+  casadi_real f_c_u[6];  /* f_c_u[6] unfiltered contact force command [N, N m] */
   casadi_real tau_0[6];  /* tau_0[6] joint torque projected into the dynamically consistent null space (redundant arms) [N m|N] */
 } ur5_cone_groove_decoupled_control_in;
 typedef struct {
   casadi_real tau[6];  /* tau[6] joint torque command [N m|N] */
   casadi_real f[6];  /* f[6] operational force command (tau = J^T f + null space) [N, N m] */
-  casadi_real theta_dot_comm[6];  /* theta_dot_comm[6] filtered motion command Omega_m(B) theta_dot_u [m/s^2, rad/s^2] */
-  casadi_real f_ccomm[6];  /* f_ccomm[6] filtered force command Omega_f(A) f_cu [N, N m] */
+  casadi_real theta_dot_prime_cmd[6];  /* theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u [m/s^2, rad/s^2] */
+  casadi_real f_c_cmd[6];  /* f_c_cmd[6] filtered force command Omega_f(A) f_c_u [N, N m] */
   casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR [1] */
 } ur5_cone_groove_decoupled_control_out;
 typedef struct {

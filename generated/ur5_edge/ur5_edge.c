@@ -107,7 +107,7 @@ static const casadi_int casadi_s3[3] = {6, 2, 1};
 static const casadi_int casadi_s4[3] = {6, 4, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* ur5_edge_dynamics:(q[6],qd[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],Jdot_qd[6]) */
+/* ur5_edge_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1493,7 +1493,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_edge_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_edge_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -1505,7 +1505,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_edge_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -1546,7 +1546,7 @@ CASADI_SYMBOL_EXPORT int ur5_edge_dynamics_work_bytes(casadi_int *sz_arg, casadi
   return 0;
 }
 
-/* ur5_edge_contact:(q[6],qd[6],v_e[6])->(N[6x2],T[6x4],Tdot_beta[6],theta[6]) */
+/* ur5_edge_contact:(q[6],q_dot[6],v_e[6])->(N[6x2],T[6x4],T_dot_beta[6],theta[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2207,7 +2207,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_edge_contact_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_edge_contact_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "v_e";
     default: return 0;
   }
@@ -2217,7 +2217,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_edge_contact_name_out(casadi_int i) {
   switch (i) {
     case 0: return "N";
     case 1: return "T";
-    case 2: return "Tdot_beta";
+    case 2: return "T_dot_beta";
     case 3: return "theta";
     default: return 0;
   }
@@ -2258,7 +2258,7 @@ CASADI_SYMBOL_EXPORT int ur5_edge_contact_work_bytes(casadi_int *sz_arg, casadi_
   return 0;
 }
 
-/* ur5_edge_decoupled_control:(q[6],qd[6],N[6x2],T[6x4],Tdot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_u[6],f_cu[6],tau_0[6])->(tau[6],f[6],theta_dot_comm[6],f_ccomm[6],pivot_ratio) */
+/* ur5_edge_decoupled_control:(q[6],q_dot[6],N[6x2],T[6x4],T_dot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_prime_u[6],f_c_u[6],tau_0[6])->(tau[6],f[6],theta_dot_prime_cmd[6],f_c_cmd[6],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -5518,16 +5518,16 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_edge_decoupled_control_default_in(casadi_in
 CASADI_SYMBOL_EXPORT const char* ur5_edge_decoupled_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "N";
     case 3: return "T";
-    case 4: return "Tdot_beta";
+    case 4: return "T_dot_beta";
     case 5: return "Phi_e";
     case 6: return "b_e";
     case 7: return "A";
     case 8: return "B";
-    case 9: return "theta_dot_u";
-    case 10: return "f_cu";
+    case 9: return "theta_dot_prime_u";
+    case 10: return "f_c_u";
     case 11: return "tau_0";
     default: return 0;
   }
@@ -5537,8 +5537,8 @@ CASADI_SYMBOL_EXPORT const char* ur5_edge_decoupled_control_name_out(casadi_int 
   switch (i) {
     case 0: return "tau";
     case 1: return "f";
-    case 2: return "theta_dot_comm";
-    case 3: return "f_ccomm";
+    case 2: return "theta_dot_prime_cmd";
+    case 3: return "f_c_cmd";
     case 4: return "pivot_ratio";
     default: return 0;
   }
@@ -5627,23 +5627,23 @@ static void ur5_edge_dynamics_zero(ur5_edge_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 36; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int ur5_edge_dynamics_eval(const ur5_edge_dynamics_in* in, ur5_edge_dynamics_out* out, ur5_edge_dynamics_workspace* work) {
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
-  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->qd, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (ur5_edge_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_EVAL_FAILED; }
-  if (!ur5_edge_finite(out->M, 36) || !ur5_edge_finite(out->h, 6) || !ur5_edge_finite(out->g, 6) || !ur5_edge_finite(out->oMf, 16) || !ur5_edge_finite(out->J, 36) || !ur5_edge_finite(out->Jdot_qd, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_edge_finite(out->M, 36) || !ur5_edge_finite(out->h, 6) || !ur5_edge_finite(out->g, 6) || !ur5_edge_finite(out->oMf, 16) || !ur5_edge_finite(out->J, 36) || !ur5_edge_finite(out->J_dot_q_dot, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
   return UR5_EDGE_STATUS_OK;
 }
 
@@ -5672,23 +5672,23 @@ static void ur5_edge_contact_zero(ur5_edge_contact_out* out) {
   int k;
   for (k = 0; k < 12; ++k) out->N[k] = 0;
   for (k = 0; k < 24; ++k) out->T[k] = 0;
-  for (k = 0; k < 6; ++k) out->Tdot_beta[k] = 0;
+  for (k = 0; k < 6; ++k) out->T_dot_beta[k] = 0;
   for (k = 0; k < 6; ++k) out->theta[k] = 0;
 }
 
 int ur5_edge_contact_eval(const ur5_edge_contact_in* in, ur5_edge_contact_out* out, ur5_edge_contact_workspace* work) {
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
-  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->qd, 6) || !ur5_edge_finite(in->v_e, 6)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6) || !ur5_edge_finite(in->v_e, 6)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
   work->res[0] = out->N;
   work->res[1] = out->T;
-  work->res[2] = out->Tdot_beta;
+  work->res[2] = out->T_dot_beta;
   work->res[3] = out->theta;
   if (ur5_edge_contact(work->arg, work->res, work->iw, work->w, 0)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_EVAL_FAILED; }
-  if (!ur5_edge_finite(out->N, 12) || !ur5_edge_finite(out->T, 24) || !ur5_edge_finite(out->Tdot_beta, 6) || !ur5_edge_finite(out->theta, 6)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_edge_finite(out->N, 12) || !ur5_edge_finite(out->T, 24) || !ur5_edge_finite(out->T_dot_beta, 6) || !ur5_edge_finite(out->theta, 6)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
   return UR5_EDGE_STATUS_OK;
 }
 
@@ -5717,38 +5717,38 @@ static void ur5_edge_decoupled_control_zero(ur5_edge_decoupled_control_out* out)
   int k;
   for (k = 0; k < 6; ++k) out->tau[k] = 0;
   for (k = 0; k < 6; ++k) out->f[k] = 0;
-  for (k = 0; k < 6; ++k) out->theta_dot_comm[k] = 0;
-  for (k = 0; k < 6; ++k) out->f_ccomm[k] = 0;
+  for (k = 0; k < 6; ++k) out->theta_dot_prime_cmd[k] = 0;
+  for (k = 0; k < 6; ++k) out->f_c_cmd[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
 int ur5_edge_decoupled_control_eval(const ur5_edge_decoupled_control_in* in, ur5_edge_decoupled_control_out* out, ur5_edge_decoupled_control_workspace* work) {
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
-  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->qd, 6) || !ur5_edge_finite(in->N, 12) || !ur5_edge_finite(in->T, 24) || !ur5_edge_finite(in->Tdot_beta, 6) || !ur5_edge_finite(in->Phi_e, 36) || !ur5_edge_finite(in->b_e, 6) || !ur5_edge_finite(in->A, 36) || !ur5_edge_finite(in->B, 36) || !ur5_edge_finite(in->theta_dot_u, 6) || !ur5_edge_finite(in->f_cu, 6) || !ur5_edge_finite(in->tau_0, 6)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6) || !ur5_edge_finite(in->N, 12) || !ur5_edge_finite(in->T, 24) || !ur5_edge_finite(in->T_dot_beta, 6) || !ur5_edge_finite(in->Phi_e, 36) || !ur5_edge_finite(in->b_e, 6) || !ur5_edge_finite(in->A, 36) || !ur5_edge_finite(in->B, 36) || !ur5_edge_finite(in->theta_dot_prime_u, 6) || !ur5_edge_finite(in->f_c_u, 6) || !ur5_edge_finite(in->tau_0, 6)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
   if (!ur5_edge_symmetric(in->Phi_e, 6)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_INVALID_INPUT; }
   if (!ur5_edge_symmetric(in->A, 6)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_INVALID_INPUT; }
   if (!ur5_edge_symmetric(in->B, 6)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->N;
   work->arg[3] = in->T;
-  work->arg[4] = in->Tdot_beta;
+  work->arg[4] = in->T_dot_beta;
   work->arg[5] = in->Phi_e;
   work->arg[6] = in->b_e;
   work->arg[7] = in->A;
   work->arg[8] = in->B;
-  work->arg[9] = in->theta_dot_u;
-  work->arg[10] = in->f_cu;
+  work->arg[9] = in->theta_dot_prime_u;
+  work->arg[10] = in->f_c_u;
   work->arg[11] = in->tau_0;
   work->res[0] = out->tau;
   work->res[1] = out->f;
-  work->res[2] = out->theta_dot_comm;
-  work->res[3] = out->f_ccomm;
+  work->res[2] = out->theta_dot_prime_cmd;
+  work->res[3] = out->f_c_cmd;
   work->res[4] = out->pivot_ratio;
   if (ur5_edge_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_EVAL_FAILED; }
   if (!(out->pivot_ratio[0] >= 1e-12)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_SINGULAR; }
-  if (!ur5_edge_finite(out->tau, 6) || !ur5_edge_finite(out->f, 6) || !ur5_edge_finite(out->theta_dot_comm, 6) || !ur5_edge_finite(out->f_ccomm, 6) || !ur5_edge_finite(out->pivot_ratio, 1)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_edge_finite(out->tau, 6) || !ur5_edge_finite(out->f, 6) || !ur5_edge_finite(out->theta_dot_prime_cmd, 6) || !ur5_edge_finite(out->f_c_cmd, 6) || !ur5_edge_finite(out->pivot_ratio, 1)) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
   return UR5_EDGE_STATUS_OK;
 }
 

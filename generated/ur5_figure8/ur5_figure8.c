@@ -109,7 +109,7 @@ static const casadi_int casadi_s3[3] = {5, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 5, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* ur5_figure8_dynamics:(q[6],qd[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],Jdot_qd[6]) */
+/* ur5_figure8_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1495,7 +1495,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_figure8_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_figure8_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -1507,7 +1507,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_figure8_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -1548,7 +1548,7 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_dynamics_work_bytes(casadi_int *sz_arg, cas
   return 0;
 }
 
-/* ur5_figure8_surface:(u[5],u_dot[5])->(phi[6],J_r[6x5],Jr_dot_ud[6],B[6]) */
+/* ur5_figure8_surface:(u[5],u_dot[5])->(phi[6],J_r[6x5],J_r_dot_u_dot[6],B[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
@@ -1660,7 +1660,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_figure8_surface_name_out(casadi_int i) {
   switch (i) {
     case 0: return "phi";
     case 1: return "J_r";
-    case 2: return "Jr_dot_ud";
+    case 2: return "J_r_dot_u_dot";
     case 3: return "B";
     default: return 0;
   }
@@ -1700,7 +1700,7 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_surface_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* ur5_figure8_surface_coordinates:(q[6],qd[6])->(u[5],u_dot[5],X[6],residual) */
+/* ur5_figure8_surface_coordinates:(q[6],q_dot[6])->(u[5],u_dot[5],X[6],residual) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2079,7 +2079,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_figure8_surface_coordinates_default_in(casa
 CASADI_SYMBOL_EXPORT const char* ur5_figure8_surface_coordinates_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2128,7 +2128,7 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_surface_coordinates_work_bytes(casadi_int *
   return 0;
 }
 
-/* ur5_figure8_surface_dynamics:(q[6],qd[6],u[5],u_dot[5],tau[6])->(H[6x5],N_cal[6],u_ddot[5],lambda) */
+/* ur5_figure8_surface_dynamics:(q[6],q_dot[6],u[5],u_dot[5],tau[6])->(H[6x5],N_cal[6],u_ddot[5],lambda) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -5595,7 +5595,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_figure8_surface_dynamics_default_in(casadi_
 CASADI_SYMBOL_EXPORT const char* ur5_figure8_surface_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u";
     case 3: return "u_dot";
     case 4: return "tau";
@@ -5650,7 +5650,7 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_surface_dynamics_work_bytes(casadi_int *sz_
   return 0;
 }
 
-/* ur5_figure8_cole_control:(q[6],qd[6],u_d[5],ud_d[5],udd_d[5],lambda_d,f_meas[6],z,k_p,k_v,k_f,dt)->(tau[6],u[5],u_dot[5],lambda,e_r[5],e_f,z_next,residual,pivot_ratio) */
+/* ur5_figure8_cole_control:(q[6],q_dot[6],u_d[5],u_dot_d[5],u_ddot_d[5],lambda_d,f_meas[6],z,k_p,k_v,k_f,dt)->(tau[6],u[5],u_dot[5],lambda,e_r[5],e_f,z_next,residual,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -8549,10 +8549,10 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_figure8_cole_control_default_in(casadi_int 
 CASADI_SYMBOL_EXPORT const char* ur5_figure8_cole_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u_d";
-    case 3: return "ud_d";
-    case 4: return "udd_d";
+    case 3: return "u_dot_d";
+    case 4: return "u_ddot_d";
     case 5: return "lambda_d";
     case 6: return "f_meas";
     case 7: return "z";
@@ -8664,23 +8664,23 @@ static void ur5_figure8_dynamics_zero(ur5_figure8_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 36; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int ur5_figure8_dynamics_eval(const ur5_figure8_dynamics_in* in, ur5_figure8_dynamics_out* out, ur5_figure8_dynamics_workspace* work) {
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->qd, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (ur5_figure8_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_EVAL_FAILED; }
-  if (!ur5_figure8_finite(out->M, 36) || !ur5_figure8_finite(out->h, 6) || !ur5_figure8_finite(out->g, 6) || !ur5_figure8_finite(out->oMf, 16) || !ur5_figure8_finite(out->J, 36) || !ur5_figure8_finite(out->Jdot_qd, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_figure8_finite(out->M, 36) || !ur5_figure8_finite(out->h, 6) || !ur5_figure8_finite(out->g, 6) || !ur5_figure8_finite(out->oMf, 16) || !ur5_figure8_finite(out->J, 36) || !ur5_figure8_finite(out->J_dot_q_dot, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
   return UR5_FIGURE8_STATUS_OK;
 }
 
@@ -8709,7 +8709,7 @@ static void ur5_figure8_surface_zero(ur5_figure8_surface_out* out) {
   int k;
   for (k = 0; k < 6; ++k) out->phi[k] = 0;
   for (k = 0; k < 30; ++k) out->J_r[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jr_dot_ud[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_r_dot_u_dot[k] = 0;
   for (k = 0; k < 6; ++k) out->B[k] = 0;
 }
 
@@ -8721,10 +8721,10 @@ int ur5_figure8_surface_eval(const ur5_figure8_surface_in* in, ur5_figure8_surfa
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
   work->res[1] = out->J_r;
-  work->res[2] = out->Jr_dot_ud;
+  work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (ur5_figure8_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_EVAL_FAILED; }
-  if (!ur5_figure8_finite(out->phi, 6) || !ur5_figure8_finite(out->J_r, 30) || !ur5_figure8_finite(out->Jr_dot_ud, 6) || !ur5_figure8_finite(out->B, 6)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_figure8_finite(out->phi, 6) || !ur5_figure8_finite(out->J_r, 30) || !ur5_figure8_finite(out->J_r_dot_u_dot, 6) || !ur5_figure8_finite(out->B, 6)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
   return UR5_FIGURE8_STATUS_OK;
 }
 
@@ -8760,9 +8760,9 @@ static void ur5_figure8_surface_coordinates_zero(ur5_figure8_surface_coordinates
 int ur5_figure8_surface_coordinates_eval(const ur5_figure8_surface_coordinates_in* in, ur5_figure8_surface_coordinates_out* out, ur5_figure8_surface_coordinates_workspace* work) {
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->qd, 6)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->u;
   work->res[1] = out->u_dot;
   work->res[2] = out->X;
@@ -8804,9 +8804,9 @@ static void ur5_figure8_surface_dynamics_zero(ur5_figure8_surface_dynamics_out* 
 int ur5_figure8_surface_dynamics_eval(const ur5_figure8_surface_dynamics_in* in, ur5_figure8_surface_dynamics_out* out, ur5_figure8_surface_dynamics_workspace* work) {
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->qd, 6) || !ur5_figure8_finite(in->u, 5) || !ur5_figure8_finite(in->u_dot, 5) || !ur5_figure8_finite(in->tau, 6)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u, 5) || !ur5_figure8_finite(in->u_dot, 5) || !ur5_figure8_finite(in->tau, 6)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u;
   work->arg[3] = in->u_dot;
   work->arg[4] = in->tau;
@@ -8856,16 +8856,16 @@ static void ur5_figure8_cole_control_zero(ur5_figure8_cole_control_out* out) {
 int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_figure8_cole_control_out* out, ur5_figure8_cole_control_workspace* work) {
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->qd, 6) || !ur5_figure8_finite(in->u_d, 5) || !ur5_figure8_finite(in->ud_d, 5) || !ur5_figure8_finite(in->udd_d, 5) || !ur5_figure8_finite(in->lambda_d, 1) || !ur5_figure8_finite(in->f_meas, 6) || !ur5_figure8_finite(in->z, 1) || !ur5_figure8_finite(in->k_p, 1) || !ur5_figure8_finite(in->k_v, 1) || !ur5_figure8_finite(in->k_f, 1) || !ur5_figure8_finite(in->dt, 1)) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u_d, 5) || !ur5_figure8_finite(in->u_dot_d, 5) || !ur5_figure8_finite(in->u_ddot_d, 5) || !ur5_figure8_finite(in->lambda_d, 1) || !ur5_figure8_finite(in->f_meas, 6) || !ur5_figure8_finite(in->z, 1) || !ur5_figure8_finite(in->k_p, 1) || !ur5_figure8_finite(in->k_v, 1) || !ur5_figure8_finite(in->k_f, 1) || !ur5_figure8_finite(in->dt, 1)) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
   if (!ur5_figure8_positive(in->k_p, 1)) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_INVALID_INPUT; }
   if (!ur5_figure8_positive(in->k_v, 1)) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_INVALID_INPUT; }
   if (!ur5_figure8_positive(in->k_f, 1)) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_INVALID_INPUT; }
   if (!ur5_figure8_positive(in->dt, 1)) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;
-  work->arg[3] = in->ud_d;
-  work->arg[4] = in->udd_d;
+  work->arg[3] = in->u_dot_d;
+  work->arg[4] = in->u_ddot_d;
   work->arg[5] = in->lambda_d;
   work->arg[6] = in->f_meas;
   work->arg[7] = in->z;

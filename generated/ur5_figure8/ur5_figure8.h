@@ -137,11 +137,11 @@ extern "C" {
 #define UR5_FIGURE8_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define UR5_FIGURE8_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
-/* ur5_figure8_dynamics(q, qd) -> (M, h, g, oMf, J, Jdot_qd); derived in hybridgen.derive.robot.
+/* ur5_figure8_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot); derived in hybridgen.derive.robot.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_figure8_dynamics_in;
 typedef struct {
   casadi_real M[36];  /* M[6x6] joint-space inertia matrix, symmetric positive definite [kg m^2|kg] */
@@ -149,7 +149,7 @@ typedef struct {
   casadi_real g[6];  /* g[6] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
   casadi_real J[36];  /* J[6x6] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
-  casadi_real Jdot_qd[6];  /* Jdot_qd[6] time variation of J times qd: classical acceleration of the frame at qdd = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
+  casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } ur5_figure8_dynamics_out;
 typedef struct {
   const casadi_real* arg[ur5_figure8_dynamics_SZ_ARG];
@@ -165,7 +165,7 @@ int ur5_figure8_dynamics_eval_batch(long n, const ur5_figure8_dynamics_in* in, u
 /* sizeof of ur5_figure8_dynamics_in (which = 0), ur5_figure8_dynamics_out (1), ur5_figure8_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_figure8_dynamics_sizeof(int which);
 
-/* ur5_figure8_surface(u, u_dot) -> (phi, J_r, Jr_dot_ud, B); derived in hybridgen.derive.schemes.constraint_surface.
+/* ur5_figure8_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real u[5];  /* u[5] surface parameters (r) [various] */
@@ -174,7 +174,7 @@ typedef struct {
 typedef struct {
   casadi_real phi[6];  /* phi[6] pose (or position) on the surface [m, rad] */
   casadi_real J_r[30];  /* J_r[6x5] surface Jacobian dphi/du (m x r) [various] */
-  casadi_real Jr_dot_ud[6];  /* Jr_dot_ud[6] time derivative of J_r times u_dot [various] */
+  casadi_real J_r_dot_u_dot[6];  /* J_r_dot_u_dot[6] time derivative of J_r times u_dot [various] */
   casadi_real B[6];  /* B[6] normal matrix: J_r^T B = 0, unit columns [1] */
 } ur5_figure8_surface_out;
 typedef struct {
@@ -191,11 +191,11 @@ int ur5_figure8_surface_eval_batch(long n, const ur5_figure8_surface_in* in, ur5
 /* sizeof of ur5_figure8_surface_in (which = 0), ur5_figure8_surface_out (1), ur5_figure8_surface_workspace (2); 0 otherwise. */
 size_t ur5_figure8_surface_sizeof(int which);
 
-/* ur5_figure8_surface_coordinates(q, qd) -> (u, u_dot, X, residual); derived in hybridgen.derive.schemes.constraint_surface.
+/* ur5_figure8_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_figure8_surface_coordinates_in;
 typedef struct {
   casadi_real u[5];  /* u[5] surface parameters (r) [various] */
@@ -217,11 +217,11 @@ int ur5_figure8_surface_coordinates_eval_batch(long n, const ur5_figure8_surface
 /* sizeof of ur5_figure8_surface_coordinates_in (which = 0), ur5_figure8_surface_coordinates_out (1), ur5_figure8_surface_coordinates_workspace (2); 0 otherwise. */
 size_t ur5_figure8_surface_coordinates_sizeof(int which);
 
-/* ur5_figure8_surface_dynamics(q, qd, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda); derived in hybridgen.derive.schemes.constraint_surface.
+/* ur5_figure8_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real u[5];  /* u[5] surface parameters (r) [various] */
   casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
   casadi_real tau[6];  /* tau[6] joint torque command [N m|N] */
@@ -246,14 +246,14 @@ int ur5_figure8_surface_dynamics_eval_batch(long n, const ur5_figure8_surface_dy
 /* sizeof of ur5_figure8_surface_dynamics_in (which = 0), ur5_figure8_surface_dynamics_out (1), ur5_figure8_surface_dynamics_workspace (2); 0 otherwise. */
 size_t ur5_figure8_surface_dynamics_sizeof(int which);
 
-/* ur5_figure8_cole_control(q, qd, u_d, ud_d, udd_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio); derived in hybridgen.derive.schemes.constraint_surface.
+/* ur5_figure8_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
-  casadi_real qd[6];  /* qd[6] joint velocity (nv) [rad/s|m/s] */
+  casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
   casadi_real u_d[5];  /* u_d[5] desired surface parameters [various] */
-  casadi_real ud_d[5];  /* ud_d[5] desired parameter rates [various] */
-  casadi_real udd_d[5];  /* udd_d[5] desired parameter accelerations [various] */
+  casadi_real u_dot_d[5];  /* u_dot_d[5] desired parameter rates [various] */
+  casadi_real u_ddot_d[5];  /* u_ddot_d[5] desired parameter accelerations [various] */
   casadi_real lambda_d[1];  /* lambda_d[1] desired contact force parameters [N, N m] */
   casadi_real f_meas[6];  /* f_meas[6] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame [N, N m] */
   casadi_real z[1];  /* z[1] force-error integrator state [N s] */

@@ -109,7 +109,7 @@ static const casadi_int casadi_s3[3] = {3, 1, 1};
 static const casadi_int casadi_s4[3] = {6, 3, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
-/* ur5_sphere_dynamics:(q[6],qd[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],Jdot_qd[6]) */
+/* ur5_sphere_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -1495,7 +1495,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_sphere_dynamics_default_in(casadi_int i) {
 CASADI_SYMBOL_EXPORT const char* ur5_sphere_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -1507,7 +1507,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_sphere_dynamics_name_out(casadi_int i) {
     case 2: return "g";
     case 3: return "oMf";
     case 4: return "J";
-    case 5: return "Jdot_qd";
+    case 5: return "J_dot_q_dot";
     default: return 0;
   }
 }
@@ -1548,7 +1548,7 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_dynamics_work_bytes(casadi_int *sz_arg, casa
   return 0;
 }
 
-/* ur5_sphere_surface:(u[3],u_dot[3])->(phi[6],J_r[6x3],Jr_dot_ud[6],B[6x3]) */
+/* ur5_sphere_surface:(u[3],u_dot[3])->(phi[6],J_r[6x3],J_r_dot_u_dot[6],B[6x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1733,7 +1733,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_sphere_surface_name_out(casadi_int i) {
   switch (i) {
     case 0: return "phi";
     case 1: return "J_r";
-    case 2: return "Jr_dot_ud";
+    case 2: return "J_r_dot_u_dot";
     case 3: return "B";
     default: return 0;
   }
@@ -1773,7 +1773,7 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_surface_work_bytes(casadi_int *sz_arg, casad
   return 0;
 }
 
-/* ur5_sphere_surface_coordinates:(q[6],qd[6])->(u[3],u_dot[3],X[6],residual) */
+/* ur5_sphere_surface_coordinates:(q[6],q_dot[6])->(u[3],u_dot[3],X[6],residual) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2199,7 +2199,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_sphere_surface_coordinates_default_in(casad
 CASADI_SYMBOL_EXPORT const char* ur5_sphere_surface_coordinates_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     default: return 0;
   }
 }
@@ -2248,7 +2248,7 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_surface_coordinates_work_bytes(casadi_int *s
   return 0;
 }
 
-/* ur5_sphere_surface_dynamics:(q[6],qd[6],u[3],u_dot[3],tau[6])->(H[6x3],N_cal[6],u_ddot[3],lambda[3]) */
+/* ur5_sphere_surface_dynamics:(q[6],q_dot[6],u[3],u_dot[3],tau[6])->(H[6x3],N_cal[6],u_ddot[3],lambda[3]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -5548,7 +5548,7 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_sphere_surface_dynamics_default_in(casadi_i
 CASADI_SYMBOL_EXPORT const char* ur5_sphere_surface_dynamics_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u";
     case 3: return "u_dot";
     case 4: return "tau";
@@ -5603,7 +5603,7 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_surface_dynamics_work_bytes(casadi_int *sz_a
   return 0;
 }
 
-/* ur5_sphere_cole_control:(q[6],qd[6],u_d[3],ud_d[3],udd_d[3],lambda_d[3],f_meas[6],z[3],k_p,k_v,k_f,dt)->(tau[6],u[3],u_dot[3],lambda[3],e_r[3],e_f[3],z_next[3],residual,pivot_ratio) */
+/* ur5_sphere_cole_control:(q[6],q_dot[6],u_d[3],u_dot_d[3],u_ddot_d[3],lambda_d[3],f_meas[6],z[3],k_p,k_v,k_f,dt)->(tau[6],u[3],u_dot[3],lambda[3],e_r[3],e_f[3],z_next[3],residual,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -8536,10 +8536,10 @@ CASADI_SYMBOL_EXPORT casadi_real ur5_sphere_cole_control_default_in(casadi_int i
 CASADI_SYMBOL_EXPORT const char* ur5_sphere_cole_control_name_in(casadi_int i) {
   switch (i) {
     case 0: return "q";
-    case 1: return "qd";
+    case 1: return "q_dot";
     case 2: return "u_d";
-    case 3: return "ud_d";
-    case 4: return "udd_d";
+    case 3: return "u_dot_d";
+    case 4: return "u_ddot_d";
     case 5: return "lambda_d";
     case 6: return "f_meas";
     case 7: return "z";
@@ -8651,23 +8651,23 @@ static void ur5_sphere_dynamics_zero(ur5_sphere_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->g[k] = 0;
   for (k = 0; k < 16; ++k) out->oMf[k] = 0;
   for (k = 0; k < 36; ++k) out->J[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jdot_qd[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
 int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynamics_out* out, ur5_sphere_dynamics_workspace* work) {
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->M;
   work->res[1] = out->h;
   work->res[2] = out->g;
   work->res[3] = out->oMf;
   work->res[4] = out->J;
-  work->res[5] = out->Jdot_qd;
+  work->res[5] = out->J_dot_q_dot;
   if (ur5_sphere_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  if (!ur5_sphere_finite(out->M, 36) || !ur5_sphere_finite(out->h, 6) || !ur5_sphere_finite(out->g, 6) || !ur5_sphere_finite(out->oMf, 16) || !ur5_sphere_finite(out->J, 36) || !ur5_sphere_finite(out->Jdot_qd, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->M, 36) || !ur5_sphere_finite(out->h, 6) || !ur5_sphere_finite(out->g, 6) || !ur5_sphere_finite(out->oMf, 16) || !ur5_sphere_finite(out->J, 36) || !ur5_sphere_finite(out->J_dot_q_dot, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -8696,7 +8696,7 @@ static void ur5_sphere_surface_zero(ur5_sphere_surface_out* out) {
   int k;
   for (k = 0; k < 6; ++k) out->phi[k] = 0;
   for (k = 0; k < 18; ++k) out->J_r[k] = 0;
-  for (k = 0; k < 6; ++k) out->Jr_dot_ud[k] = 0;
+  for (k = 0; k < 6; ++k) out->J_r_dot_u_dot[k] = 0;
   for (k = 0; k < 18; ++k) out->B[k] = 0;
 }
 
@@ -8708,10 +8708,10 @@ int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
   work->res[1] = out->J_r;
-  work->res[2] = out->Jr_dot_ud;
+  work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (ur5_sphere_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  if (!ur5_sphere_finite(out->phi, 6) || !ur5_sphere_finite(out->J_r, 18) || !ur5_sphere_finite(out->Jr_dot_ud, 6) || !ur5_sphere_finite(out->B, 18)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out->phi, 6) || !ur5_sphere_finite(out->J_r, 18) || !ur5_sphere_finite(out->J_r_dot_u_dot, 6) || !ur5_sphere_finite(out->B, 18)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -8747,9 +8747,9 @@ static void ur5_sphere_surface_coordinates_zero(ur5_sphere_surface_coordinates_o
 int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in* in, ur5_sphere_surface_coordinates_out* out, ur5_sphere_surface_coordinates_workspace* work) {
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->res[0] = out->u;
   work->res[1] = out->u_dot;
   work->res[2] = out->X;
@@ -8791,9 +8791,9 @@ static void ur5_sphere_surface_dynamics_zero(ur5_sphere_surface_dynamics_out* ou
 int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, ur5_sphere_surface_dynamics_out* out, ur5_sphere_surface_dynamics_workspace* work) {
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6) || !ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3) || !ur5_sphere_finite(in->tau, 6)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3) || !ur5_sphere_finite(in->tau, 6)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u;
   work->arg[3] = in->u_dot;
   work->arg[4] = in->tau;
@@ -8843,16 +8843,16 @@ static void ur5_sphere_cole_control_zero(ur5_sphere_cole_control_out* out) {
 int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_sphere_cole_control_out* out, ur5_sphere_cole_control_workspace* work) {
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->qd, 6) || !ur5_sphere_finite(in->u_d, 3) || !ur5_sphere_finite(in->ud_d, 3) || !ur5_sphere_finite(in->udd_d, 3) || !ur5_sphere_finite(in->lambda_d, 3) || !ur5_sphere_finite(in->f_meas, 6) || !ur5_sphere_finite(in->z, 3) || !ur5_sphere_finite(in->k_p, 1) || !ur5_sphere_finite(in->k_v, 1) || !ur5_sphere_finite(in->k_f, 1) || !ur5_sphere_finite(in->dt, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u_d, 3) || !ur5_sphere_finite(in->u_dot_d, 3) || !ur5_sphere_finite(in->u_ddot_d, 3) || !ur5_sphere_finite(in->lambda_d, 3) || !ur5_sphere_finite(in->f_meas, 6) || !ur5_sphere_finite(in->z, 3) || !ur5_sphere_finite(in->k_p, 1) || !ur5_sphere_finite(in->k_v, 1) || !ur5_sphere_finite(in->k_f, 1) || !ur5_sphere_finite(in->dt, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
   if (!ur5_sphere_positive(in->k_p, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
   if (!ur5_sphere_positive(in->k_v, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
   if (!ur5_sphere_positive(in->k_f, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
   if (!ur5_sphere_positive(in->dt, 1)) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
-  work->arg[1] = in->qd;
+  work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;
-  work->arg[3] = in->ud_d;
-  work->arg[4] = in->udd_d;
+  work->arg[3] = in->u_dot_d;
+  work->arg[4] = in->u_ddot_d;
   work->arg[5] = in->lambda_d;
   work->arg[6] = in->f_meas;
   work->arg[7] = in->z;

@@ -1,0 +1,109 @@
+"""The contract between the generated C and its callers, defined once.
+
+Status codes, tolerances and thresholds, and the check each kind of port gets. The header
+(``<TASK>_STATUS_*`` macros, the doc blocks), the manifest (``"contract"``) and the Python
+runtime all take them from here: derive/codegen.py writes them, runtime/core/module.py reads
+them back from the manifest, and tests/test_contract.py fails if any copy drifts.
+
+Pure Python (no numpy, casadi or sympy), so that the runtime core and an embedder's tooling can
+import it without the derivation stack.
+
+Status codes: 0 success; negative: refused, every output zero; positive: usable but degraded
+(outputs valid, a documented limit acted, e.g. a torque saturated). No positive code is
+defined yet; a caller must treat any positive code as "usable" and log it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Status:
+    """One status code of every ``<task>_<fn>_eval``."""
+
+    code: int
+    label: str  # <TASK>_STATUS_<label> in C, StatusError.label in Python
+    meaning: str  # one ASCII line for the header and the manifest
+
+    @property
+    def refused(self) -> bool:
+        return self.code < 0
+
+    @property
+    def degraded(self) -> bool:
+        return self.code > 0
+
+
+# Thresholds, written into the generated C as literals (repr of the float, exact round trip).
+PIVOT_THRESHOLD = 1e-12
+"""Smallest relative Cholesky pivot (pivot / diagonal entry) accepted: below it a function with
+a pivot guard returns SINGULAR."""
+PIVOT_FLOOR = 1e-300
+"""Pivots are clamped to this positive value inside the factorisations, so that the outputs
+stay finite while the guard decides."""
+SYMMETRY_TOLERANCE = 1e-9
+"""Relative tolerance per entry pair, |a_ij - a_ji| <= tol (|a_ij| + |a_ji|), for inputs that
+must be symmetric."""
+
+STATUSES: tuple[Status, ...] = (
+    Status(0, "OK", "success"),
+    Status(-1, "NULL_POINTER", "an argument pointer is NULL"),
+    Status(-2, "NONFINITE_INPUT", "an input holds NaN or Inf; outputs are zero"),
+    Status(-3, "NONFINITE_OUTPUT", "the result is not finite (singular configuration?); "
+                                   "outputs are zero"),
+    Status(-4, "EVAL_FAILED", "the CasADi kernel returned an error; outputs are zero"),
+    Status(-5, "SINGULAR", f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD!r} (singular "
+                           "configuration or ill-conditioned input); outputs are zero"),
+    Status(-6, "INVALID_INPUT", f"an input that must be symmetric is not (relative "
+                                f"{SYMMETRY_TOLERANCE!r} per entry pair) or one that must be "
+                                "positive is not; outputs are zero"),
+)
+STATUS_BY_LABEL = {s.label: s for s in STATUSES}
+STATUS_BY_CODE = {s.code: s for s in STATUSES}
+
+
+@dataclass(frozen=True)
+class Check:
+    """A check the generated wrapper applies to a port of a given kind, in this order: every
+    input is checked for finiteness first, then each input check, then the kernel runs, then
+    each output guard, then every output is checked for finiteness."""
+
+    name: str  # what a Port lists in ``checks``
+    applies_to: str  # "input" or "output"
+    status: str  # the label returned when the check fails
+    rule: str  # one ASCII line: what passes
+
+
+CHECKS: tuple[Check, ...] = (
+    Check("finite", "input", "NONFINITE_INPUT", "every entry of every input is finite"),
+    Check("symmetric", "input", "INVALID_INPUT",
+          f"square, |a_ij - a_ji| <= {SYMMETRY_TOLERANCE!r} (|a_ij| + |a_ji|) for i > j"),
+    Check("positive", "input", "INVALID_INPUT", "every entry > 0 (NaN is not)"),
+    Check("pivot", "output", "SINGULAR",
+          f"the scalar output is >= {PIVOT_THRESHOLD!r} (the smallest relative pivot)"),
+    Check("finite_output", "output", "NONFINITE_OUTPUT", "every entry of every output is "
+                                                         "finite"),
+)
+CHECK_BY_NAME = {c.name: c for c in CHECKS}
+PORT_CHECKS = {"input": ("symmetric", "positive"), "output": ("pivot",)}
+"""The checks a Port may declare (``finite`` and ``finite_output`` apply to every port)."""
+
+
+def manifest_entry() -> dict[str, object]:
+    """The contract as written into every manifest (``"contract"``), read back by the runtime."""
+    return {
+        "status_codes": {str(s.code): s.label for s in STATUSES},
+        "status_meaning": {s.label: s.meaning for s in STATUSES},
+        "tolerances": {"pivot_threshold": PIVOT_THRESHOLD, "pivot_floor": PIVOT_FLOOR,
+                       "symmetry_tolerance": SYMMETRY_TOLERANCE},
+        "checks": {c.name: {"applies_to": c.applies_to, "status": c.status, "rule": c.rule}
+                   for c in CHECKS},
+    }
+
+
+__all__ = [
+    "CHECKS", "CHECK_BY_NAME", "PIVOT_FLOOR", "PIVOT_THRESHOLD", "PORT_CHECKS", "STATUSES",
+    "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "Check", "Status",
+    "manifest_entry",
+]
