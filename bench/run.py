@@ -40,8 +40,8 @@ from hybridgen.derive.robot import PORTS as ROBOT_PORTS
 from hybridgen.derive.robot import dynamics_function
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.build import CFLAGS, compiler
-from hybridgen.runtime.module import GeneratedFunction, InputError, StatusError
+from hybridgen.runtime.core.build import CFLAGS, compiler
+from hybridgen.runtime.core.module import GeneratedFunction, InputError, StatusError
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "bench"

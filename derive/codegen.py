@@ -14,7 +14,7 @@ The C consists of CasADi's CodeGenerator output (entry points ``<name>_<fn>``, `
 
 ``_in``/``_out`` are structs of fixed-size dense column-major arrays, ``_workspace`` holds CasADi's
 work vectors, sized at generation time: the caller owns every buffer, nothing is allocated.
-Status: 0 ok, < 0 error (see ``STATUS_CODES``); on error every output is zero.
+Status: 0 ok, < 0 error (``hybridgen.runtime.core.contract``); on error every output is zero.
 
 CasADi's output is post-processed in three ways only: a banner naming the task and the derive
 modules; ``(void)`` casts for the parameters CasADi leaves unused, so that the file compiles
@@ -37,33 +37,14 @@ from typing import Any
 
 import casadi as cs
 
-from .linalg import PIVOT_THRESHOLD
+from hybridgen.runtime.core import contract
+from hybridgen.runtime.core.contract import PIVOT_THRESHOLD, STATUSES, SYMMETRY_TOLERANCE
+
 from .ports import Port
 from .schemes import DERIVATIONS
 from .surfaces import describe
 from .task import Task
 
-SYMMETRY_TOLERANCE = 1e-9  # relative, per entry pair, for inputs that must be symmetric
-STATUS_CODES = {
-    0: "OK",
-    -1: "NULL_POINTER",
-    -2: "NONFINITE_INPUT",
-    -3: "NONFINITE_OUTPUT",
-    -4: "EVAL_FAILED",
-    -5: "SINGULAR",
-    -6: "INVALID_INPUT",
-}
-STATUS_MEANING = {
-    "OK": "success",
-    "NULL_POINTER": "an argument pointer is NULL",
-    "NONFINITE_INPUT": "an input holds NaN or Inf; outputs are zero",
-    "NONFINITE_OUTPUT": "the result is not finite (singular configuration?); outputs are zero",
-    "EVAL_FAILED": "the CasADi kernel returned an error; outputs are zero",
-    "SINGULAR": f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD:g} (singular configuration "
-                "or ill-conditioned input); outputs are zero",
-    "INVALID_INPUT": f"an input that must be symmetric is not (relative {SYMMETRY_TOLERANCE:g} "
-                     "per entry pair) or one that must be positive is not; outputs are zero",
-}
 TOOLS = ("hybridgen", "casadi", "sympy", "pin", "example-robot-data")
 
 
@@ -237,9 +218,9 @@ class CodegenContext:
         decl.append("#ifdef __cplusplus\nextern \"C\" {\n#endif\n")
         decl.append("/* ---- hybridgen typed interface ---- */")
         decl.append("/* Status codes of every *_eval function (< 0: error, outputs zero). */")
-        for code, label in STATUS_CODES.items():
-            decl.append(f"#define {self.name.upper()}_STATUS_{label} ({code})"
-                        f"  /* {STATUS_MEANING[label]} */")
+        for status in STATUSES:
+            decl.append(f"#define {self.name.upper()}_STATUS_{status.label} ({status.code})"
+                        f"  /* {status.meaning} */")
         decl.append("")
         for reg in self.functions:
             decl.append(self._typed_declarations(reg))
@@ -324,9 +305,10 @@ class CodegenContext:
             lines.append(f"  work->res[{k}] = out->{name};")
         lines.append(f"  if ({f}(work->arg, work->res, work->iw, work->w, 0)) "
                      f"{{ {f}_zero(out); return {st}EVAL_FAILED; }}")
-        if any(name == "pivot_ratio" for name, _, _ in outs):
-            lines.append(f"  if (!(out->pivot_ratio[0] >= {PIVOT_THRESHOLD!r})) "
-                         f"{{ {f}_zero(out); return {st}SINGULAR; }}")
+        for name, _, port in self._ports(reg, False):
+            if port.pivot:
+                lines.append(f"  if (!(out->{name}[0] >= {PIVOT_THRESHOLD!r})) "
+                             f"{{ {f}_zero(out); return {st}SINGULAR; }}")
         finite_out = " || ".join(f"!{fin}(out->{name}, {numel})" for name, numel, _ in outs)
         lines.append(f"  if ({finite_out}) {{ {f}_zero(out); return {st}NONFINITE_OUTPUT; }}")
         lines += [f"  return {st}OK;", "}", ""]
@@ -368,8 +350,8 @@ class CodegenContext:
                 "symbol": port.symbol,
                 "equation": port.equation,
                 "description": port.description,
-                **({"symmetric": True} if port.symmetric else {}),
-                **({"positive": True} if port.positive else {}),
+                "frame": port.frame,
+                "checks": list(port.checks),
             }
             for name, sp, port in self._ports(reg, inputs)
         ]
@@ -392,7 +374,7 @@ class CodegenContext:
         return {
             **self.manifest_header,
             "tools": tool_versions(),
-            "status_codes": {str(k): v for k, v in STATUS_CODES.items()},
+            "contract": contract.manifest_entry(),
             "functions": functions,
         }
 
@@ -457,5 +439,8 @@ def generate(task: Task, out_dir: str | Path) -> Path:
         }
     ctx = CodegenContext(task.name, banner, header)
     for d in derivations:
-        ctx.add(d.build(task), d.ports, d.module)
+        d.requires(task)
+    for d in derivations:
+        derived = d.build(task)
+        ctx.add(derived.fn, derived.ports, d.module)
     return ctx.finalize(out_dir)

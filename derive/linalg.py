@@ -15,8 +15,7 @@ from __future__ import annotations
 
 import casadi as cs
 
-PIVOT_FLOOR = 1e-300
-PIVOT_THRESHOLD = 1e-12  # relative pivot below which generated code reports STATUS_SINGULAR
+from hybridgen.runtime.core.contract import PIVOT_FLOOR
 
 
 class Cholesky:

@@ -1,32 +1,149 @@
-"""Documentation of a generated function's inputs and outputs, for the manifest and the header."""
+"""A generated function's signature, declared once: its symbols with their port documentation.
+
+A derivation declares each input where it creates the symbol and each output where it has the
+expression::
+
+    sig = Signature("decoupled_control")
+    q = sig.input("q", robot.nq, PORT_Q)
+    ...
+    sig.output("tau", tau, PORT_TAU)
+    return sig.function()          # Derived(fn, ports), ready for codegen
+
+so that names, shapes and documentation cannot drift apart. ``Derivation`` is one entry of the
+registry (derive/schemes/__init__.py): the builder, the module it is derived in and the
+precondition it checks on a task (raising ``TaskError`` naming the task key).
+"""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import casadi as cs
+
+from hybridgen.runtime.core.contract import PORT_CHECKS
+
+if TYPE_CHECKING:
+    from .task import Task
 
 
 @dataclass(frozen=True)
 class Port:
     """What one input or output of a generated function means.
 
-    ``unit``: SI unit (``a|b`` where it depends on the joint type: revolute | prismatic);
-    ``symbol``: the paper's symbol; ``equation``: the paper equation or identity it satisfies
-    (``"(17), 000"``), empty where none applies; ``description``: one line for the header, in
-    ASCII (it becomes a C comment; symbol and equation may use Unicode, they stay in JSON);
-    ``symmetric``: a square input that must be symmetric (an inertia, a metric): the generated
-    wrapper refuses it otherwise (STATUS_INVALID_INPUT); ``positive``: every entry must be > 0
-    (gains whose sign the stability conditions fix, a sample time), refused likewise.
+    ``unit``: SI unit (``a|b`` where it depends on the joint type: revolute | prismatic; ``a, b``
+    for the linear and angular parts of a 6D quantity); ``symbol``: the paper's symbol;
+    ``equation``: the paper equation or identity it satisfies (``"(17), 000"``), empty where
+    none applies; ``description``: one line for the header, in ASCII (it becomes a C comment;
+    symbol and equation may use Unicode, they stay in JSON); ``frame``: the coordinates it is
+    expressed in (ASCII, empty for joint-space and scalar quantities); ``checks``: the contract
+    checks (``hybridgen.runtime.core.contract.PORT_CHECKS``) the generated wrapper applies:
+    inputs ``symmetric`` (a square input that must be symmetric: an inertia, a metric) and
+    ``positive`` (every entry > 0: gains whose sign the stability conditions fix, a sample
+    time); outputs ``pivot`` (the smallest relative pivot: below the threshold the call
+    returns STATUS_SINGULAR).
     """
 
     unit: str
     symbol: str
     equation: str
     description: str
-    symmetric: bool = False
-    positive: bool = False
+    frame: str = ""
+    checks: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        for field in ("unit", "description"):
-            if not getattr(self, field).isascii():
-                raise ValueError(f"Port {field} must be ASCII (it goes into C): "
-                                 f"{getattr(self, field)!r}")
+        for name in ("unit", "description", "frame"):
+            if not getattr(self, name).isascii():
+                raise ValueError(f"Port {name} must be ASCII (it goes into C): "
+                                 f"{getattr(self, name)!r}")
+        known = PORT_CHECKS["input"] + PORT_CHECKS["output"]
+        for check in self.checks:
+            if check not in known:
+                raise ValueError(f"Port check {check!r} is not in the contract ({known})")
+
+    @property
+    def symmetric(self) -> bool:
+        return "symmetric" in self.checks
+
+    @property
+    def positive(self) -> bool:
+        return "positive" in self.checks
+
+    @property
+    def pivot(self) -> bool:
+        return "pivot" in self.checks
+
+
+@dataclass(frozen=True)
+class Derived:
+    """A derived function with the documentation of each of its ports (by name)."""
+
+    fn: cs.Function
+    ports: Mapping[str, Port]
+
+
+class Signature:
+    """Collects the inputs (symbols) and outputs (expressions) of one function, each with its
+    Port, in call order; ``function()`` builds the casadi.Function (dense outputs, CSE)."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self._inputs: dict[str, cs.SX] = {}
+        self._outputs: dict[str, cs.SX] = {}
+        self._ports: dict[str, Port] = {}
+
+    def _document(self, name: str, port: Port, kind: str) -> None:
+        if name in self._ports:
+            raise ValueError(f"{self.name}: port '{name}' declared twice")
+        wrong = [c for c in port.checks if c not in PORT_CHECKS[kind]]
+        if wrong:
+            raise ValueError(f"{self.name}: {kind} '{name}' cannot have the check(s) {wrong}")
+        self._ports[name] = port
+
+    def input(self, name: str, rows: int, cols: int | Port = 1, port: Port | None = None
+              ) -> cs.SX:
+        """A new input symbol ``name`` of shape rows x cols: ``input(name, n, port)`` for a
+        vector, ``input(name, rows, cols, port)`` for a matrix."""
+        columns = 1
+        if isinstance(cols, Port):
+            port = cols
+        else:
+            columns = cols
+        if port is None:
+            raise TypeError(f"{self.name}: input '{name}' needs its Port")
+        if port.symmetric and rows != columns:
+            raise ValueError(f"{self.name}: symmetric input '{name}' must be square")
+        self._document(name, port, "input")
+        self._inputs[name] = cs.SX.sym(name, rows, columns)
+        return self._inputs[name]
+
+    def output(self, name: str, expr: cs.SX | float, port: Port) -> None:
+        """Output ``name`` = ``expr`` (densified: fixed layouts for the typed C interface)."""
+        expr = cs.SX(expr)
+        if port.pivot and expr.numel() != 1:
+            raise ValueError(f"{self.name}: pivot output '{name}' must be a scalar")
+        self._document(name, port, "output")
+        self._outputs[name] = cs.densify(expr)
+
+    def function(self) -> Derived:
+        fn = cs.Function(self.name, list(self._inputs.values()), list(self._outputs.values()),
+                         list(self._inputs), list(self._outputs), {"cse": True})
+        return Derived(fn, dict(self._ports))
+
+
+def no_precondition(task: Task) -> None:
+    """The precondition of a derivation that needs only the robot."""
+    del task
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """One function a task can generate: ``build(task) -> Derived`` (pure, no I/O), the module
+    it is derived in, and ``requires(task)``, which raises ``TaskError`` naming the task key
+    when the task cannot have this function."""
+
+    name: str
+    build: Callable[[Task], Derived]
+    module: str
+    requires: Callable[[Task], None] = field(default=no_precondition)

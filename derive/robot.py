@@ -3,13 +3,16 @@
 Recursive spatial algorithms in local (joint) frames, written after Featherstone's *Rigid Body
 Dynamics Algorithms* and matching Pinocchio's conventions and results (tests/test_robot.py):
 
-- ``SymbolicRobot.rnea``: inverse dynamics tau = M(q) q_ddot + C(q, q_dot) q_dot + g(q) (RNEA, Table 5.1);
+- ``SymbolicRobot.rnea``: inverse dynamics tau = M(q) q_ddot + C(q, q_dot) q_dot + g(q)
+  (RNEA, Table 5.1);
 - ``SymbolicRobot.crba``: joint-space inertia M(q) (CRBA, Table 6.2), armature on the diagonal;
 - frame placement oMf, frame Jacobian J (LOCAL_WORLD_ALIGNED, linear rows first) and the
   Jacobian's time variation J'q_dot (classical acceleration of the frame at q_ddot = 0);
-- ``coriolis_matrix``: C(q, q_dot) from the Christoffel symbols, so that M_dot - 2C is skew-symmetric;
+- ``coriolis_matrix``: C(q, q_dot) from the Christoffel symbols, so that M_dot - 2C is
+  skew-symmetric;
 - ``euler_pose``: X = [x; gamma] with roll-pitch-yaw gamma, P with Y = P Xdot, analytical J_A;
-- ``torque_regressor``: Y(q, q_dot, q_ddot) with tau = Y pi over the 10 inertial parameters per body.
+- ``torque_regressor``: Y(q, q_dot, q_ddot) with tau = Y pi over the 10 inertial parameters
+  per body.
 
 Configuration q has Pinocchio's layout (nq entries; a continuous joint contributes cos and sin),
 velocities and torques have nv entries. Derivatives with respect to "q" are taken along the
@@ -173,7 +176,8 @@ class SymbolicRobot:
 
     def frame_jdot_qd(self, q_dot: cs.SX, v: list[Motion] | None = None,
                       frame_id: int | None = None) -> cs.SX:
-        """J'q_dot (6): d/dt(J) q_dot in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical linear
+        """J'q_dot (6): d/dt(J) q_dot in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical
+        linear
         acceleration and the angular acceleration, world axes, at q_ddot = 0 and without gravity."""
         joint, iMf = self._frame(frame_id)
         v = v if v is not None else self.velocities(q_dot)
@@ -194,7 +198,8 @@ class SymbolicRobot:
         inertias: list[Inertia] | None = None,
         v: list[Motion] | None = None,
     ) -> cs.SX:
-        """tau (nv) = M q_ddot + C q_dot + g (RNEA); ``q_ddot=None`` means zero (then tau = h, or the
+        """tau (nv) = M q_ddot + C q_dot + g (RNEA); ``q_ddot=None`` means zero (then tau = h, or
+        the
         bias without gravity), ``inertias`` overrides the bodies' inertias (index 0 unused)."""
         inertias = inertias if inertias is not None else self.inertia
         g = np.asarray(self.robot.model.gravity.linear, dtype=float).reshape(3, 1)
@@ -239,7 +244,8 @@ class SymbolicRobot:
         return M
 
     def tangent_map(self) -> cs.SX:
-        """T(q) (nq x nv) with d/dt q = T q_dot: identity rows, (-sin, cos) for a continuous joint."""
+        """T(q) (nq x nv) with d/dt q = T q_dot: identity rows, (-sin, cos) for a continuous
+        joint."""
         T = cs.SX.zeros(self.robot.nq, self.n)
         for joint in self.robot.joints:
             if joint.kind == "continuous":
@@ -333,7 +339,8 @@ def make_function(name: str, inputs: dict[str, cs.SX], outputs: dict[str, cs.SX]
 
 
 def dynamics_function(robot: Robot) -> cs.Function:
-    """dynamics(q[nq], q_dot[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv], J_dot_q_dot[6]).
+    """dynamics(q[nq], q_dot[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv],
+    J_dot_q_dot[6]).
 
     M: joint-space inertia (CRBA); h = C(q, q_dot) q_dot + g(q) (pinocchio.nonLinearEffects);
     g: gravity torque; oMf: homogeneous pose of the operational frame; J: frame Jacobian,
@@ -354,10 +361,12 @@ def dynamics_function(robot: Robot) -> cs.Function:
 
 
 def inverse_dynamics_function(robot: Robot) -> cs.Function:
-    """inverse_dynamics(q[nq], q_dot[nv], q_ddot[nv]) -> tau[nv] = M q_ddot + h (RNEA, pinocchio.rnea)."""
+    """inverse_dynamics(q[nq], q_dot[nv], q_ddot[nv]) -> tau[nv] = M q_ddot + h (RNEA,
+    pinocchio.rnea)."""
     q, q_dot, q_ddot = robot_symbols(robot, "q", "q_dot", "q_ddot")
     tau = SymbolicRobot(robot, q).rnea(q_dot, q_ddot)
-    return make_function("inverse_dynamics", {"q": q, "q_dot": q_dot, "q_ddot": q_ddot}, {"tau": tau})
+    return make_function("inverse_dynamics", {"q": q, "q_dot": q_dot, "q_ddot": q_ddot},
+                         {"tau": tau})
 
 
 def coriolis_matrix(sym: SymbolicRobot, q_dot: cs.SX, M: cs.SX | None = None) -> cs.SX:

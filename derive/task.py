@@ -54,7 +54,7 @@ from typing import Any
 from .contact import ContactError, ContactSpec, parse_contact
 from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
-from .schemes import DERIVATIONS
+from .schemes import DERIVATIONS, NEEDS
 from .surfaces import SPACES, SurfaceError, SurfaceSpec, parse_surface
 
 
@@ -118,7 +118,7 @@ def check_functions(functions: list[str], what: str, contact: ContactSpec | None
     for fn in functions:
         if fn not in DERIVATIONS:
             raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
-        needs = DERIVATIONS[fn].needs_contact
+        needs = NEEDS[fn]
         if needs == "grasp":
             if surface is None or grasp is None or surface.space != "pose":
                 raise TaskError(f"{what}: '{fn}' needs a [grasp] table and a [surface] with "

@@ -28,7 +28,7 @@ from .contact_plant import (
     object_inertia,
     simulate,
 )
-from .module import GeneratedModule
+from .core import GeneratedModule
 
 PANDA_READY = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
 
@@ -158,7 +158,8 @@ def rod_scenario(
             tau_0=-5.0 * x.v)
         tau = out["tau"]
         if not filtered:
-            f = (L0 @ (theta_dot_prime_u + Phi_e @ f_c_u + c["T_dot_beta"] + b_e) + f_c_u + cd["mu_p"])
+            f = (L0 @ (theta_dot_prime_u + Phi_e @ f_c_u + c["T_dot_beta"] + b_e) + f_c_u
+                 + cd["mu_p"])
             tau = kinematics["J"].T @ f
         dyn = plant.solve(t, x, tau, stabilize=False)
         a_e = environment.w * dyn.sdd if environment else zeros6

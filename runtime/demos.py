@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .module import GeneratedModule
+from .core import GeneratedModule
 from .simulate import PinocchioPlant, SimulationResult, simulate
 
 

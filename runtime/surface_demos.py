@@ -16,7 +16,7 @@ import numpy as np
 
 from ..derive.task import Task
 from .contact_demos import Log, save_figure
-from .module import GeneratedModule
+from .core import GeneratedModule
 from .surface_plant import SurfacePlant, SurfaceState, simulate
 
 Sample = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # u_d, u_d', u_d'', lambda_d
@@ -83,7 +83,8 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
             _, _, _, P_T = plant.kinematics(x.q, x.v)
             f_meas = np.linalg.solve(P_T, plant.B(x.u) @ (lambda_d + k_f * z))
         extra = {"u_guess": u_prev} if gauss_newton else {}
-        out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
+        out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
+                 lambda_d=lambda_d,
                  f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
                  k_f=np.array([k_f]), dt=np.array([dt]))
         z, u_prev = out["z_next"], out["u"]
@@ -200,7 +201,8 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         f_s = last.get("f_s", float((lambda_d + k_f * z)[0]))
         f_meas = np.concatenate([plant.n * f_s, np.zeros(3)])
         extra = {"u_guess": last_u[0]} if gauss_newton else {}
-        out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
+        out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
+                 lambda_d=lambda_d,
                  f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
                  k_f=np.array([k_f]), dt=np.array([dt]), mu=np.array([mu]),
                  margin=np.array([margin]), s_max=np.array([s_max]))

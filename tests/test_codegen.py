@@ -13,7 +13,7 @@ import pytest
 
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.task import load_task
-from hybridgen.runtime.build import compiler
+from hybridgen.runtime.core.build import compiler
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = sorted((ROOT / "tasks").glob("*.toml"))

@@ -74,7 +74,8 @@ def test_general_forms_3_and_4(r, rank_modules):
         A, B = random_spd(rng), random_spd(rng)
         _, Ofb, _, Omb = _projections(module, N, T, A, B)
         g = module["projections_general"](N=N, T=T, N_prime=A @ T, T_prime=B @ N)
-        worst = max(worst, rel_err(g["Omega_f_bar_general"], Ofb), rel_err(g["Omega_m_bar_general"], Omb))
+        worst = max(worst, rel_err(g["Omega_f_bar_general"], Ofb),
+                    rel_err(g["Omega_m_bar_general"], Omb))
         # any other complements: the Euclidean complement of range N (resp. T) plus a random
         # component inside it, which leaves T^T N' (N^T T') well conditioned
         Np = null_space(N) + N @ rng.standard_normal((r, 6 - r))

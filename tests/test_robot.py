@@ -120,7 +120,8 @@ def test_jdot_qd_matches_finite_difference_of_J(name, robots, states):
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_coriolis_christoffel_properties(name, robots, states, references):
-    """C q_dot = Pinocchio's C q_dot; M_dot - 2C skew-symmetric with M_dot by a central difference of
+    """C q_dot = Pinocchio's C q_dot; M_dot - 2C skew-symmetric with M_dot by a central
+    difference of
     Pinocchio's M; M_dot = C + C^T."""
     robot = robots[name]
     Q, V, _ = states[name]

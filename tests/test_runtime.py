@@ -91,7 +91,7 @@ def test_outputs_are_copies(modules):
 def test_compiled_call_path_is_used_and_equals_the_python_path(modules):
     """runtime/_fastcall.c and the Python steps it replaces give identical outputs, also for
     strided and transposed (non-contiguous) inputs and for matrix inputs."""
-    from hybridgen.runtime import fastcall
+    from hybridgen.runtime.core import fastcall
 
     assert fastcall.extension() is not None, "the compiled call path did not build"
     assert "__call__" not in vars(type(modules["panda"]["dynamics"]))  # the C slot is used
@@ -120,7 +120,8 @@ def test_compiled_call_path_is_used_and_equals_the_python_path(modules):
         ({"q": np.zeros(7), "q_dot": np.zeros(7), "q_ddot": np.zeros(7)}, "unexpected ['q_ddot']"),
         ({"q": np.zeros(7, dtype=complex), "q_dot": np.zeros(7)}, "got dtype complex128"),
         ({"q": ["a"] * 7, "q_dot": np.zeros(7)}, "must hold real numbers"),
-        ({"q": np.zeros(7), "q_dot": np.r_[np.zeros(6), np.inf]}, "'q_dot' is not finite at index [6]"),
+        ({"q": np.zeros(7), "q_dot": np.r_[np.zeros(6), np.inf]},
+         "'q_dot' is not finite at index [6]"),
     ],
 )
 def test_bad_inputs_raise_naming_the_input(modules, inputs, message, compiled):
@@ -171,7 +172,8 @@ def test_c_reports_nonfinite_output(modules):
     assert status == -3
     assert np.all(out == 0.0)
     with pytest.raises(StatusError) as err:
-        modules["panda"]["inverse_dynamics"](q=np.zeros(7), q_dot=np.full(7, 1e200), q_ddot=np.zeros(7))
+        modules["panda"]["inverse_dynamics"](q=np.zeros(7), q_dot=np.full(7, 1e200),
+                                             q_ddot=np.zeros(7))
     assert "status -3 (NONFINITE_OUTPUT)" in str(err.value) and err.value.status == -3
     with pytest.raises(StatusError, match=r"batch element 1\): status -3"):
         modules["panda"]["inverse_dynamics"].batch(

@@ -173,7 +173,8 @@ def surface_dynamics_function(task: Task) -> cs.Function:
 
 
 def cole_control_function(task: Task) -> cs.Function:
-    """cole_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt)
+    """cole_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
+    k_f, dt)
     -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio): Theorem 3, Eq. (24),
 
     tau = M H (u_d'' + k_v e_r' + k_p e_r) + N_cal + J^T B (lambda_d + k_f z_next),
@@ -247,12 +248,13 @@ PORTS = {
     "z": Port("N s", "∫e_f", "(20), 001", "force-error integrator state"),
     "z_next": Port("N s", "∫e_f⁺", "(20), 001", "integrator state after this tick"),
     "k_p": Port("1/s^2", "k_p", "(16), 001", "position gain, s^2 + k_v s + k_p Hurwitz",
-                positive=True),
-    "k_v": Port("1/s", "k_v", "(16), 001", "velocity gain", positive=True),
-    "k_f": Port("1/s", "k_f", "(20), 001", "force integral gain, > 0", positive=True),
-    "dt": Port("s", "Δt", "", "sample time", positive=True),
+                checks=("positive",)),
+    "k_v": Port("1/s", "k_v", "(16), 001", "velocity gain", checks=("positive",)),
+    "k_f": Port("1/s", "k_f", "(20), 001", "force integral gain, > 0", checks=("positive",)),
+    "dt": Port("s", "Δt", "", "sample time", checks=("positive",)),
     "e_r": Port("various", "e_r", "(16), 001", "u_d - u"),
     "e_f": Port("N, N m", "e_f", "(20), 001", "lambda_d - lambda"),
     "pivot_ratio": Port("1", "", "", "smallest relative Cholesky pivot (J J^T, J_r^T J_r, "
-                        "B^T B); below the threshold the call returns STATUS_SINGULAR"),
+                        "B^T B); below the threshold the call returns STATUS_SINGULAR",
+                        checks=("pivot",)),
 }

@@ -151,7 +151,8 @@ def contact_dynamics_function(task: Task) -> cs.Function:
     pivot = min_ratio(osp.pivot_ratio, rel.pivot_ratio, KT.pivot_ratio, KN.pivot_ratio, p1, p2)
     return make_function(
         "contact_dynamics",
-        {"q": q, "q_dot": q_dot, "f": f, "N": N, "T": T, "T_dot_beta": Tdb, "Phi_e": Phi_e, "b_e": b_e},
+        {"q": q, "q_dot": q_dot, "f": f, "N": N, "T": T, "T_dot_beta": Tdb, "Phi_e": Phi_e,
+         "b_e": b_e},
         {"Lambda_0": osp.Lambda_0, "mu_p": osp.mu_p, "Lambda_rel": Lambda_rel,
          "f_prime": f_prime, "beta_dot": beta_dot, "alpha": alpha,
          "theta_dot_prime": theta_dot_prime, "f_c": f_c, "pivot_ratio": pivot},
@@ -159,7 +160,8 @@ def contact_dynamics_function(task: Task) -> cs.Function:
 
 
 def decoupled_control_function(task: Task) -> cs.Function:
-    """decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0)
+    """decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u,
+    tau_0)
     -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio), Eq. (21) with (24), (25).
 
     thetadot'_comm = Omega_m(B) thetadot'_u = thetadot'_u - B N (N^T B N)^-1 N^T thetadot'_u,
@@ -180,7 +182,8 @@ def decoupled_control_function(task: Task) -> cs.Function:
     osp = operational_space(SymbolicRobot(robot, q), q_dot)
     BN = cs.mtimes(B, N)
     KN = Cholesky(cs.mtimes(N.T, BN))
-    theta_dot_prime_cmd = theta_dot_prime_u - cs.mtimes(BN, KN.solve(cs.mtimes(N.T, theta_dot_prime_u)))
+    theta_dot_prime_cmd = theta_dot_prime_u - cs.mtimes(
+        BN, KN.solve(cs.mtimes(N.T, theta_dot_prime_u)))
     AT = cs.mtimes(A, T)
     KT = Cholesky(cs.mtimes(T.T, AT))
     f_c_cmd = f_c_u - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_c_u)))
@@ -249,9 +252,9 @@ PORTS = {
     "T": Port("1, 1/m", "T", "(15), 000", "contact tangents (6 x (6-r), motion vectors), "
               "N^T T = 0"),
     "A": Port("kg, kg m^2", "A", "(5), (6), 000", "SPD map M6 -> F6 defining N' = A T "
-              "(e.g. an inertia)", symmetric=True),
+              "(e.g. an inertia)", checks=("symmetric",)),
     "B": Port("1/kg, 1/(kg m^2)", "B", "(7), (8), 000", "SPD map F6 -> M6 defining T' = B N "
-              "(e.g. an inverse inertia)", symmetric=True),
+              "(e.g. an inverse inertia)", checks=("symmetric",)),
     "N_prime": Port("1, m", "N'", "(3), 000", "any complement of N in F6 (6 x (6-r))"),
     "T_prime": Port("1, 1/m", "T'", "(4), 000", "any complement of T in M6 (6 x r)"),
     "Omega_f": Port("1", "Ω_f(A)", "(5), 000", "force projection onto range N along A T"),
@@ -267,7 +270,7 @@ PORTS = {
                       "constraint, N^T T_dot_beta = -Ndot^T theta"),
     "f": Port(_F, "f", "(13), 000", "operational force command (tau = J^T f + null space)"),
     "Phi_e": Port("1/kg, 1/(kg m^2)", "Φ_e", "(14), 000", "environment inverse inertia, "
-                  "symmetric positive semi-definite", symmetric=True),
+                  "symmetric positive semi-definite", checks=("symmetric",)),
     "b_e": Port(_A, "b_e", "(14), 000", "environment bias acceleration"),
     "Lambda_0": Port("kg, kg m^2", "Λ_0", "(13), 000", "operational-space inertia "
                      "(J M^-1 J^T)^-1"),
@@ -293,17 +296,17 @@ PORTS = {
     "f_meas": Port(_F, "f'_meas", "Fig. 5, 000", "measured wrench, object gravity and "
                    "velocity terms removed, LWA at the operational frame"),
     "Lambda_0o": Port("kg, kg m^2", "Λ_0o", "Fig. 5, 000", "spatial inertia of the held "
-                      "object, LWA at the operational frame", symmetric=True),
+                      "object, LWA at the operational frame", checks=("symmetric",)),
     "alpha_d": Port("N", "α_d", "Fig. 5, 000", "desired contact force magnitudes"),
     "z": Port("N s", "z", "Fig. 5, 000", "force-error integrator state"),
     "z_next": Port("N s", "z⁺", "Fig. 5, 000", "integrator state after this tick"),
     "k_p": Port("1", "k_p", "Fig. 5, 000", "proportional force gains (r)"),
     "k_i": Port("1/s", "k_i", "Fig. 5, 000", "integral force gains (r)"),
-    "dt": Port("s", "Δt", "", "sample time", positive=True),
+    "dt": Port("s", "Δt", "", "sample time", checks=("positive",)),
     "alpha_meas": Port("N", "α_meas", "Fig. 5, 000", "measured contact force magnitudes"),
     "power": Port("W", "ϑᵀ f'_meas", "Fig. 6, 000", "power of the measured wrench"),
     "power_projected": Port("W", "ϑᵀ Ω_f f'_meas", "Figs. 6-7, 000", "power of the "
                             "projected wrench: zero while the contacts hold"),
     "pivot_ratio": Port("1", "", "", "smallest relative Cholesky pivot; below the threshold "
-                        "the call returns STATUS_SINGULAR"),
+                        "the call returns STATUS_SINGULAR", checks=("pivot",)),
 }

@@ -147,7 +147,8 @@ def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX
 
 
 def hand_control_function(task: Task) -> cs.Function:
-    """hand_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt,
+    """hand_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
+    k_f, dt,
     mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
     grasp_residual, pivot_ratio): Theorem 4, Eq. (45), for an object with inertia.
 
@@ -228,7 +229,7 @@ PORTS = {
                            "rigid-grasp fit"),
     "f_meas": Port("N, N m", "w", "(36), 001", "measured wrench the tool applies to the "
                    "surface, LWA at p_o"),
-    "mu": Port("1", "μ", "Sec. 5.1, 001", "fingertip friction coefficient", positive=True),
+    "mu": Port("1", "μ", "Sec. 5.1, 001", "fingertip friction coefficient", checks=("positive",)),
     "margin": Port("N", "", "", "required friction margin mu f_n - |f_t| per contact"),
     "s_max": Port("N", "", "", "largest internal squeeze allowed"),
     "f_c": Port("N", "f_c", "(39), 001", "commanded fingertip forces on the object (3m)"),

@@ -131,11 +131,11 @@ PORTS = {
     "T1": Port("various", "T_1", "Sec. 5, 004", "Phi^-1 S1 (S1^T Phi^-1 S1)^-1"),
     "S2": Port("various", "S_2", "Sec. 5, 004", "Phi T2 (T2^T Phi T2)^-1"),
     "Phi_r": Port(_PHI, "Φ^r", "(1), 004", "robot body inverse inertia, SPD (= J M^-1 J^T)",
-                  symmetric=True),
+                  checks=("symmetric",)),
     "b_r": Port(_A, "b^r", "(1), 004", "robot body bias acceleration"),
     "f_r": Port(_F, "f^r", "(13), 004", "force on the robot body (operational force)"),
     "Phi_e": Port(_PHI, "Φ^e", "(2), 004", "environment inverse inertia, SPSD, any rank",
-                  symmetric=True),
+                  checks=("symmetric",)),
     "b_e": Port(_A, "b^e", "(2), 004", "environment bias acceleration"),
     "b_c": Port(_A, "b^c", "(3), 004", "Sdot^c alpha, velocity-product term of the "
                 "constraint"),
@@ -153,5 +153,5 @@ PORTS = {
     "tau": Port("N m|N", "τ", "", "joint torque command"),
     "Phi_22_r": Port("various", "Φ_22^r", "(15), 004", "T2^T Phi^r T2 (d x d)"),
     "pivot_ratio": Port("1", "", "", "smallest relative Cholesky pivot; below the threshold "
-                        "the call returns STATUS_SINGULAR"),
+                        "the call returns STATUS_SINGULAR", checks=("pivot",)),
 }

@@ -1,4 +1,4 @@
-"""The compiled single-call path of ``GeneratedFunction`` (runtime/_fastcall.c).
+"""The compiled single-call path of ``GeneratedFunction`` (runtime/core/_fastcall.c).
 
 ctypes and numpy's Python layer cost 0.1-0.3 us per step, about 3 us per call of a function
 with a few ports; this small CPython extension, the base class of ``GeneratedFunction``, does

@@ -16,7 +16,9 @@ import ctypes
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -73,8 +75,8 @@ def _layouts(entries: list[dict[str, object]]) -> list[PortLayout]:
         shape = tuple(int(s) for s in entry["shape"])  # type: ignore[attr-defined]
         size = int(np.prod(shape))
         layouts.append(PortLayout(str(entry["name"]), shape, offset, size,
-                                  bool(entry.get("symmetric", False)),
-                                  bool(entry.get("positive", False))))
+                                  "symmetric" in entry.get("checks", ()),  # type: ignore[operator]
+                                  "positive" in entry.get("checks", ())))  # type: ignore[operator]
         offset += size
     return layouts
 
@@ -83,29 +85,46 @@ def _ptr(array: np.ndarray) -> int:
     return array.ctypes.data
 
 
-_COMPILED = fastcall.extension()
-# With the compiled call path, GeneratedFunction derives from its C type, whose tp_call takes
-# the keyword arguments directly (no Python frame, no second dict); it falls back to _call.
-_CallBase: type = _COMPILED.FastCall if _COMPILED is not None else object
+@cache
+def _fast_base() -> type:
+    """The compiled call path's C type (built on first use), or a placeholder type where it is
+    unavailable."""
+    ext = fastcall.extension()
+    return ext.FastCall if ext is not None else type("NoFastCall", (), {})
 
 
-class GeneratedFunction(_CallBase):  # type: ignore[misc, valid-type]
+@cache
+def _function_class() -> type[GeneratedFunction]:
+    """GeneratedFunction with the compiled call path's C type first in its bases (its tp_call
+    takes the keyword arguments directly and falls back to ``_call``), or GeneratedFunction
+    itself where the extension does not build. Decided on the first ``load``, not at import."""
+    base = _fast_base()
+    if base.__name__ == "NoFastCall":
+        return GeneratedFunction
+    return type("GeneratedFunction", (base, GeneratedFunction), {})
+
+
+class GeneratedFunction:
     """One generated function of a task (see the module docstring).
 
     ``fn(**inputs)`` evaluates once and returns {output name: array shaped as in the
-    manifest}. Compiled path (``runtime.fastcall``): float64 numpy inputs of the manifest's
-    shapes are copied straight into the C input struct, the typed entry point is called and
-    fresh column-major arrays come back. Anything else, and any negative status, goes through
-    ``_call``: the same steps in Python, with ``_coerce`` for other types and shapes and, on
-    an error status, the InputError that names the input.
+    manifest}. Compiled path (``runtime.core.fastcall``, used when it builds): float64 numpy
+    inputs of the manifest's shapes are copied straight into the C input struct, the typed entry
+    point is called and fresh column-major arrays come back. Anything else, and any negative
+    status, goes through ``_call``: the same steps in Python, with ``_coerce`` for other types
+    and shapes and, on an error status, the InputError that names the input.
+
+    ``contract`` is the manifest's ``"contract"`` entry (status codes, tolerances), written by
+    the generator from ``runtime.core.contract``.
     """
 
     def __init__(self, lib: ctypes.CDLL, task: str, name: str, spec: Mapping[str, object],
-                 status_codes: Mapping[int, str]):
+                 contract: Mapping[str, Any]):
         self.name = name
         self.task = task
         self.spec = spec
-        self.status_codes = status_codes
+        self.status_codes = {int(k): str(v) for k, v in contract["status_codes"].items()}
+        self._symmetry_tolerance = float(contract["tolerances"]["symmetry_tolerance"])
         self.inputs = _layouts(spec["inputs"])  # type: ignore[arg-type]
         self.outputs = _layouts(spec["outputs"])  # type: ignore[arg-type]
         self._n_in = sum(p.size for p in self.inputs)
@@ -139,13 +158,14 @@ class GeneratedFunction(_CallBase):  # type: ignore[misc, valid-type]
             "itemsize": 8 * self._n_out,
         })
         self._matrix_outputs = [(p.name, len(p.shape) == 2) for p in self.outputs]
-        if _COMPILED is not None:
-            self._bind_fast(ctypes.cast(self._eval, ctypes.c_void_p).value, *self._args,
+        if isinstance(self, _fast_base()):
+            self._bind_fast(  # type: ignore[attr-defined]
+                ctypes.cast(self._eval, ctypes.c_void_p).value, *self._args,
                             tuple((p.name, p.shape, p.offset) for p in self.inputs),
                             tuple((p.name, p.shape, p.offset) for p in self.outputs))
-        codes = {label: code for code, label in status_codes.items()}
-        self._nonfinite_input = codes.get("NONFINITE_INPUT", -2)
-        self._invalid_input = codes.get("INVALID_INPUT", -6)
+        codes = {label: code for code, label in self.status_codes.items()}
+        self._nonfinite_input = codes["NONFINITE_INPUT"]
+        self._invalid_input = codes["INVALID_INPUT"]
 
     def __repr__(self) -> str:
         ins = ", ".join(f"{p.name}{list(p.shape)}" for p in self.inputs)
@@ -215,9 +235,8 @@ class GeneratedFunction(_CallBase):  # type: ignore[misc, valid-type]
         return {name: record[name].T if matrix else record[name]
                 for name, matrix in self._matrix_outputs}
 
-    if _COMPILED is None:
-        def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
-            return self._call(**inputs)
+    def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
+        return self._call(**inputs)
 
     def _raise_for(self, status: int, inputs: dict[str, object]) -> None:
         """InputError naming the input behind a NONFINITE_INPUT or INVALID_INPUT status, else
@@ -237,7 +256,7 @@ class GeneratedFunction(_CallBase):  # type: ignore[misc, valid-type]
             if port.symmetric:
                 A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
                 gap = np.abs(A - A.T)
-                if np.any(gap > 1e-9 * (np.abs(A) + np.abs(A.T))):
+                if np.any(gap > self._symmetry_tolerance * (np.abs(A) + np.abs(A.T))):
                     raise InputError(f"{self.task}.{self.name}: input '{port.name}' must be "
                                      f"symmetric (largest |A - A^T| = {gap.max():.3g})")
 
@@ -271,9 +290,10 @@ class GeneratedModule:
         self.name = str(self.manifest["task"]["name"])
         self.library_path = build(self.folder, self.name)
         self._lib = ctypes.CDLL(str(self.library_path))
-        codes = {int(k): str(v) for k, v in self.manifest["status_codes"].items()}
+        contract = self.manifest["contract"]
+        cls = _function_class()
         self.functions = {
-            fn: GeneratedFunction(self._lib, self.name, fn, spec, codes)
+            fn: cls(self._lib, self.name, fn, spec, contract)
             for fn, spec in self.manifest["functions"].items()
         }
 
