@@ -774,6 +774,44 @@ static int cartesian3_peg_positive(const casadi_real* x, int n) {
   return ok;
 }
 
+const cartesian3_peg_joint_info cartesian3_peg_joints[CARTESIAN3_PEG_NJOINTS] = {
+  {"x", CARTESIAN3_PEG_JOINT_PRISMATIC, 0, 0, -0.5, 0.5, 1.0, 200.0},
+  {"y", CARTESIAN3_PEG_JOINT_PRISMATIC, 1, 1, -0.5, 0.5, 1.0, 200.0},
+  {"z", CARTESIAN3_PEG_JOINT_PRISMATIC, 2, 2, -0.4, 0.2, 1.0, 200.0}
+};
+
+int cartesian3_peg_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  for (i = 0; i < CARTESIAN3_PEG_NQ; ++i) q[i] = 0;
+  if (!angles) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (!cartesian3_peg_finite(angles, CARTESIAN3_PEG_NJOINTS)) return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < CARTESIAN3_PEG_NJOINTS; ++i) {
+    const cartesian3_peg_joint_info* j = &cartesian3_peg_joints[i];
+    if (j->kind == CARTESIAN3_PEG_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return CARTESIAN3_PEG_STATUS_OK;
+}
+
+int cartesian3_peg_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  for (i = 0; i < CARTESIAN3_PEG_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (!cartesian3_peg_finite(q, CARTESIAN3_PEG_NQ)) return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < CARTESIAN3_PEG_NJOINTS; ++i) {
+    const cartesian3_peg_joint_info* j = &cartesian3_peg_joints[i];
+    angles[i] = j->kind == CARTESIAN3_PEG_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return CARTESIAN3_PEG_STATUS_OK;
+}
+
 static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
   int k;
   for (k = 0; k < 9; ++k) out->M[k] = 0;
@@ -1025,3 +1063,4 @@ size_t cartesian3_peg_cole_control_sizeof(int which) {
     default: return 0;
   }
 }
+

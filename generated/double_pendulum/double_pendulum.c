@@ -824,6 +824,43 @@ static int double_pendulum_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+const double_pendulum_joint_info double_pendulum_joints[DOUBLE_PENDULUM_NJOINTS] = {
+  {"joint1", DOUBLE_PENDULUM_JOINT_REVOLUTE, 0, 0, 0.0, 0.0, 0.0, 0.0},
+  {"joint2", DOUBLE_PENDULUM_JOINT_REVOLUTE, 1, 1, 0.0, 0.0, 0.0, 0.0}
+};
+
+int double_pendulum_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) q[i] = 0;
+  if (!angles) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  if (!double_pendulum_finite(angles, DOUBLE_PENDULUM_NJOINTS)) return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < DOUBLE_PENDULUM_NJOINTS; ++i) {
+    const double_pendulum_joint_info* j = &double_pendulum_joints[i];
+    if (j->kind == DOUBLE_PENDULUM_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return DOUBLE_PENDULUM_STATUS_OK;
+}
+
+int double_pendulum_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  for (i = 0; i < DOUBLE_PENDULUM_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  if (!double_pendulum_finite(q, DOUBLE_PENDULUM_NQ)) return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < DOUBLE_PENDULUM_NJOINTS; ++i) {
+    const double_pendulum_joint_info* j = &double_pendulum_joints[i];
+    angles[i] = j->kind == DOUBLE_PENDULUM_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return DOUBLE_PENDULUM_STATUS_OK;
+}
+
 static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
   int k;
   for (k = 0; k < 4; ++k) out->M[k] = 0;
@@ -989,3 +1026,4 @@ size_t double_pendulum_regressor_sizeof(int which) {
     default: return 0;
   }
 }
+

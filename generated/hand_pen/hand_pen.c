@@ -9456,6 +9456,50 @@ static int hand_pen_positive(const casadi_real* x, int n) {
   return ok;
 }
 
+const hand_pen_joint_info hand_pen_joints[HAND_PEN_NJOINTS] = {
+  {"f0_finger_base_to_upper_joint", HAND_PEN_JOINT_REVOLUTE, 0, 0, -1.57079632679, 1.57079632679, 1000.0, 1000.0},
+  {"f0_finger_upper_to_middle_joint", HAND_PEN_JOINT_REVOLUTE, 1, 1, -1.57079632679, 1.57079632679, 1000.0, 1000.0},
+  {"f0_finger_middle_to_lower_joint", HAND_PEN_JOINT_REVOLUTE, 2, 2, -3.14159265359, 3.14159265359, 1000.0, 1000.0},
+  {"f1_finger_base_to_upper_joint", HAND_PEN_JOINT_REVOLUTE, 3, 3, -1.57079632679, 1.57079632679, 1000.0, 1000.0},
+  {"f1_finger_upper_to_middle_joint", HAND_PEN_JOINT_REVOLUTE, 4, 4, -1.57079632679, 1.57079632679, 1000.0, 1000.0},
+  {"f1_finger_middle_to_lower_joint", HAND_PEN_JOINT_REVOLUTE, 5, 5, -3.14159265359, 3.14159265359, 1000.0, 1000.0},
+  {"f2_finger_base_to_upper_joint", HAND_PEN_JOINT_REVOLUTE, 6, 6, -1.57079632679, 1.57079632679, 1000.0, 1000.0},
+  {"f2_finger_upper_to_middle_joint", HAND_PEN_JOINT_REVOLUTE, 7, 7, -1.57079632679, 1.57079632679, 1000.0, 1000.0},
+  {"f2_finger_middle_to_lower_joint", HAND_PEN_JOINT_REVOLUTE, 8, 8, -3.14159265359, 3.14159265359, 1000.0, 1000.0}
+};
+
+int hand_pen_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return HAND_PEN_STATUS_NULL_POINTER;
+  for (i = 0; i < HAND_PEN_NQ; ++i) q[i] = 0;
+  if (!angles) return HAND_PEN_STATUS_NULL_POINTER;
+  if (!hand_pen_finite(angles, HAND_PEN_NJOINTS)) return HAND_PEN_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < HAND_PEN_NJOINTS; ++i) {
+    const hand_pen_joint_info* j = &hand_pen_joints[i];
+    if (j->kind == HAND_PEN_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return HAND_PEN_STATUS_OK;
+}
+
+int hand_pen_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return HAND_PEN_STATUS_NULL_POINTER;
+  for (i = 0; i < HAND_PEN_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return HAND_PEN_STATUS_NULL_POINTER;
+  if (!hand_pen_finite(q, HAND_PEN_NQ)) return HAND_PEN_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < HAND_PEN_NJOINTS; ++i) {
+    const hand_pen_joint_info* j = &hand_pen_joints[i];
+    angles[i] = j->kind == HAND_PEN_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return HAND_PEN_STATUS_OK;
+}
+
 static void hand_pen_dynamics_zero(hand_pen_dynamics_out* out) {
   int k;
   for (k = 0; k < 81; ++k) out->M[k] = 0;
@@ -9634,3 +9678,4 @@ size_t hand_pen_hand_control_sizeof(int which) {
     default: return 0;
   }
 }
+

@@ -10984,6 +10984,48 @@ static int panda_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+const panda_joint_info panda_joints[PANDA_NJOINTS] = {
+  {"panda_joint1", PANDA_JOINT_REVOLUTE, 0, 0, -2.8973, 2.8973, 2.175, 87.0},
+  {"panda_joint2", PANDA_JOINT_REVOLUTE, 1, 1, -1.7628, 1.7628, 2.175, 87.0},
+  {"panda_joint3", PANDA_JOINT_REVOLUTE, 2, 2, -2.8973, 2.8973, 2.175, 87.0},
+  {"panda_joint4", PANDA_JOINT_REVOLUTE, 3, 3, -3.0718, -0.0698, 2.175, 87.0},
+  {"panda_joint5", PANDA_JOINT_REVOLUTE, 4, 4, -2.8973, 2.8973, 2.61, 12.0},
+  {"panda_joint6", PANDA_JOINT_REVOLUTE, 5, 5, -0.0175, 3.7525, 2.61, 12.0},
+  {"panda_joint7", PANDA_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
+};
+
+int panda_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return PANDA_STATUS_NULL_POINTER;
+  for (i = 0; i < PANDA_NQ; ++i) q[i] = 0;
+  if (!angles) return PANDA_STATUS_NULL_POINTER;
+  if (!panda_finite(angles, PANDA_NJOINTS)) return PANDA_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < PANDA_NJOINTS; ++i) {
+    const panda_joint_info* j = &panda_joints[i];
+    if (j->kind == PANDA_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return PANDA_STATUS_OK;
+}
+
+int panda_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return PANDA_STATUS_NULL_POINTER;
+  for (i = 0; i < PANDA_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return PANDA_STATUS_NULL_POINTER;
+  if (!panda_finite(q, PANDA_NQ)) return PANDA_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < PANDA_NJOINTS; ++i) {
+    const panda_joint_info* j = &panda_joints[i];
+    angles[i] = j->kind == PANDA_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return PANDA_STATUS_OK;
+}
+
 static void panda_dynamics_zero(panda_dynamics_out* out) {
   int k;
   for (k = 0; k < 49; ++k) out->M[k] = 0;
@@ -11190,3 +11232,4 @@ size_t panda_regressor_sizeof(int which) {
     default: return 0;
   }
 }
+

@@ -8608,6 +8608,48 @@ static int panda_plane_symmetric(const casadi_real* a, int n) {
   return ok;
 }
 
+const panda_plane_joint_info panda_plane_joints[PANDA_PLANE_NJOINTS] = {
+  {"panda_joint1", PANDA_PLANE_JOINT_REVOLUTE, 0, 0, -2.8973, 2.8973, 2.175, 87.0},
+  {"panda_joint2", PANDA_PLANE_JOINT_REVOLUTE, 1, 1, -1.7628, 1.7628, 2.175, 87.0},
+  {"panda_joint3", PANDA_PLANE_JOINT_REVOLUTE, 2, 2, -2.8973, 2.8973, 2.175, 87.0},
+  {"panda_joint4", PANDA_PLANE_JOINT_REVOLUTE, 3, 3, -3.0718, -0.0698, 2.175, 87.0},
+  {"panda_joint5", PANDA_PLANE_JOINT_REVOLUTE, 4, 4, -2.8973, 2.8973, 2.61, 12.0},
+  {"panda_joint6", PANDA_PLANE_JOINT_REVOLUTE, 5, 5, -0.0175, 3.7525, 2.61, 12.0},
+  {"panda_joint7", PANDA_PLANE_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
+};
+
+int panda_plane_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return PANDA_PLANE_STATUS_NULL_POINTER;
+  for (i = 0; i < PANDA_PLANE_NQ; ++i) q[i] = 0;
+  if (!angles) return PANDA_PLANE_STATUS_NULL_POINTER;
+  if (!panda_plane_finite(angles, PANDA_PLANE_NJOINTS)) return PANDA_PLANE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < PANDA_PLANE_NJOINTS; ++i) {
+    const panda_plane_joint_info* j = &panda_plane_joints[i];
+    if (j->kind == PANDA_PLANE_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return PANDA_PLANE_STATUS_OK;
+}
+
+int panda_plane_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return PANDA_PLANE_STATUS_NULL_POINTER;
+  for (i = 0; i < PANDA_PLANE_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return PANDA_PLANE_STATUS_NULL_POINTER;
+  if (!panda_plane_finite(q, PANDA_PLANE_NQ)) return PANDA_PLANE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < PANDA_PLANE_NJOINTS; ++i) {
+    const panda_plane_joint_info* j = &panda_plane_joints[i];
+    angles[i] = j->kind == PANDA_PLANE_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return PANDA_PLANE_STATUS_OK;
+}
+
 static void panda_plane_dynamics_zero(panda_plane_dynamics_out* out) {
   int k;
   for (k = 0; k < 49; ++k) out->M[k] = 0;
@@ -8818,3 +8860,4 @@ size_t panda_plane_force_loop_sizeof(int which) {
     default: return 0;
   }
 }
+

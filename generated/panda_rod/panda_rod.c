@@ -19269,6 +19269,48 @@ static int panda_rod_symmetric(const casadi_real* a, int n) {
   return ok;
 }
 
+const panda_rod_joint_info panda_rod_joints[PANDA_ROD_NJOINTS] = {
+  {"panda_joint1", PANDA_ROD_JOINT_REVOLUTE, 0, 0, -2.8973, 2.8973, 2.175, 87.0},
+  {"panda_joint2", PANDA_ROD_JOINT_REVOLUTE, 1, 1, -1.7628, 1.7628, 2.175, 87.0},
+  {"panda_joint3", PANDA_ROD_JOINT_REVOLUTE, 2, 2, -2.8973, 2.8973, 2.175, 87.0},
+  {"panda_joint4", PANDA_ROD_JOINT_REVOLUTE, 3, 3, -3.0718, -0.0698, 2.175, 87.0},
+  {"panda_joint5", PANDA_ROD_JOINT_REVOLUTE, 4, 4, -2.8973, 2.8973, 2.61, 12.0},
+  {"panda_joint6", PANDA_ROD_JOINT_REVOLUTE, 5, 5, -0.0175, 3.7525, 2.61, 12.0},
+  {"panda_joint7", PANDA_ROD_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
+};
+
+int panda_rod_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return PANDA_ROD_STATUS_NULL_POINTER;
+  for (i = 0; i < PANDA_ROD_NQ; ++i) q[i] = 0;
+  if (!angles) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (!panda_rod_finite(angles, PANDA_ROD_NJOINTS)) return PANDA_ROD_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < PANDA_ROD_NJOINTS; ++i) {
+    const panda_rod_joint_info* j = &panda_rod_joints[i];
+    if (j->kind == PANDA_ROD_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return PANDA_ROD_STATUS_OK;
+}
+
+int panda_rod_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return PANDA_ROD_STATUS_NULL_POINTER;
+  for (i = 0; i < PANDA_ROD_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (!panda_rod_finite(q, PANDA_ROD_NQ)) return PANDA_ROD_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < PANDA_ROD_NJOINTS; ++i) {
+    const panda_rod_joint_info* j = &panda_rod_joints[i];
+    angles[i] = j->kind == PANDA_ROD_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return PANDA_ROD_STATUS_OK;
+}
+
 static void panda_rod_dynamics_zero(panda_rod_dynamics_out* out) {
   int k;
   for (k = 0; k < 49; ++k) out->M[k] = 0;
@@ -19671,3 +19713,4 @@ size_t panda_rod_complement_sizeof(int which) {
     default: return 0;
   }
 }
+

@@ -6021,6 +6021,47 @@ static int ur5_cone_groove_symmetric(const casadi_real* a, int n) {
   return ok;
 }
 
+const ur5_cone_groove_joint_info ur5_cone_groove_joints[UR5_CONE_GROOVE_NJOINTS] = {
+  {"shoulder_pan_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 0, 0, -6.28318530718, 6.28318530718, 3.15, 150.0},
+  {"shoulder_lift_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 1, 1, -6.28318530718, 6.28318530718, 3.15, 150.0},
+  {"elbow_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 2, 2, -3.14159265359, 3.14159265359, 3.15, 150.0},
+  {"wrist_1_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 3, 3, -6.28318530718, 6.28318530718, 3.2, 28.0},
+  {"wrist_2_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 4, 4, -6.28318530718, 6.28318530718, 3.2, 28.0},
+  {"wrist_3_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 5, 5, -6.28318530718, 6.28318530718, 3.2, 28.0}
+};
+
+int ur5_cone_groove_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  for (i = 0; i < UR5_CONE_GROOVE_NQ; ++i) q[i] = 0;
+  if (!angles) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  if (!ur5_cone_groove_finite(angles, UR5_CONE_GROOVE_NJOINTS)) return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < UR5_CONE_GROOVE_NJOINTS; ++i) {
+    const ur5_cone_groove_joint_info* j = &ur5_cone_groove_joints[i];
+    if (j->kind == UR5_CONE_GROOVE_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return UR5_CONE_GROOVE_STATUS_OK;
+}
+
+int ur5_cone_groove_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  for (i = 0; i < UR5_CONE_GROOVE_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  if (!ur5_cone_groove_finite(q, UR5_CONE_GROOVE_NQ)) return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < UR5_CONE_GROOVE_NJOINTS; ++i) {
+    const ur5_cone_groove_joint_info* j = &ur5_cone_groove_joints[i];
+    angles[i] = j->kind == UR5_CONE_GROOVE_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return UR5_CONE_GROOVE_STATUS_OK;
+}
+
 static void ur5_cone_groove_dynamics_zero(ur5_cone_groove_dynamics_out* out) {
   int k;
   for (k = 0; k < 36; ++k) out->M[k] = 0;
@@ -6173,3 +6214,4 @@ size_t ur5_cone_groove_decoupled_control_sizeof(int which) {
     default: return 0;
   }
 }
+

@@ -5620,6 +5620,47 @@ static int ur5_edge_symmetric(const casadi_real* a, int n) {
   return ok;
 }
 
+const ur5_edge_joint_info ur5_edge_joints[UR5_EDGE_NJOINTS] = {
+  {"shoulder_pan_joint", UR5_EDGE_JOINT_REVOLUTE, 0, 0, -6.28318530718, 6.28318530718, 3.15, 150.0},
+  {"shoulder_lift_joint", UR5_EDGE_JOINT_REVOLUTE, 1, 1, -6.28318530718, 6.28318530718, 3.15, 150.0},
+  {"elbow_joint", UR5_EDGE_JOINT_REVOLUTE, 2, 2, -3.14159265359, 3.14159265359, 3.15, 150.0},
+  {"wrist_1_joint", UR5_EDGE_JOINT_REVOLUTE, 3, 3, -6.28318530718, 6.28318530718, 3.2, 28.0},
+  {"wrist_2_joint", UR5_EDGE_JOINT_REVOLUTE, 4, 4, -6.28318530718, 6.28318530718, 3.2, 28.0},
+  {"wrist_3_joint", UR5_EDGE_JOINT_REVOLUTE, 5, 5, -6.28318530718, 6.28318530718, 3.2, 28.0}
+};
+
+int ur5_edge_q_from_angles(const double* angles, double* q) {
+  int i;
+  if (!q) return UR5_EDGE_STATUS_NULL_POINTER;
+  for (i = 0; i < UR5_EDGE_NQ; ++i) q[i] = 0;
+  if (!angles) return UR5_EDGE_STATUS_NULL_POINTER;
+  if (!ur5_edge_finite(angles, UR5_EDGE_NJOINTS)) return UR5_EDGE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < UR5_EDGE_NJOINTS; ++i) {
+    const ur5_edge_joint_info* j = &ur5_edge_joints[i];
+    if (j->kind == UR5_EDGE_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return UR5_EDGE_STATUS_OK;
+}
+
+int ur5_edge_angles_from_q(const double* q, double* angles) {
+  int i;
+  if (!angles) return UR5_EDGE_STATUS_NULL_POINTER;
+  for (i = 0; i < UR5_EDGE_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return UR5_EDGE_STATUS_NULL_POINTER;
+  if (!ur5_edge_finite(q, UR5_EDGE_NQ)) return UR5_EDGE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < UR5_EDGE_NJOINTS; ++i) {
+    const ur5_edge_joint_info* j = &ur5_edge_joints[i];
+    angles[i] = j->kind == UR5_EDGE_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return UR5_EDGE_STATUS_OK;
+}
+
 static void ur5_edge_dynamics_zero(ur5_edge_dynamics_out* out) {
   int k;
   for (k = 0; k < 36; ++k) out->M[k] = 0;
@@ -5772,3 +5813,4 @@ size_t ur5_edge_decoupled_control_sizeof(int which) {
     default: return 0;
   }
 }
+

@@ -1,0 +1,116 @@
+"""Post-processing of CasADi's C text: each step checks that it applied.
+
+Three edits only, each of which raises ``CasadiTextError`` if CasADi's output no longer has the
+shape it expects (so that a CasADi upgrade fails ``make codegen`` loudly instead of silently
+changing the generated code):
+
+- ``void_unused_parameters``: ``(void)p;`` for parameters a C function never uses, so that the
+  file compiles under ``-Wall -Wextra -Werror`` (CasADi leaves ``mem``, ``iw``, ... unused);
+  every entry point of the task must be among the definitions it parsed.
+- ``inline_min_max``: CasADi's ``casadi_fmax``/``casadi_fmin`` bodies as comparisons with C99's
+  NaN rule instead of libm's fmax/fmin, which compilers inline only under
+  -ffinite-math-only (about 70 calls in ``decoupled_control``, 6 % of its time;
+  docs/performance.md); where a helper is defined its body must be the one replaced.
+- ``ascii``: the paper symbols and equations of the manifest, transliterated for C comments.
+"""
+
+from __future__ import annotations
+
+import re
+import unicodedata
+from collections.abc import Iterable
+
+
+class CasadiTextError(RuntimeError):
+    """CasADi's generated text does not have the shape a post-processing step expects."""
+
+
+_FUNC_DEF = re.compile(
+    r"^(?:static |CASADI_SYMBOL_EXPORT )?[\w \*]*?\b(\w+)\(([^;(){}]*)\)\s*\{\s*$")
+
+
+def void_unused_parameters(code: str, entry_points: Iterable[str]) -> str:
+    """Insert ``(void)p;`` at the top of each C function body for parameters it never uses.
+    Raises CasadiTextError if a name in ``entry_points`` is not among the parsed definitions."""
+    lines = code.split("\n")
+    out: list[str] = []
+    seen: set[str] = set()
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        out.append(line)
+        match = _FUNC_DEF.match(line)
+        i += 1
+        if not match:
+            continue
+        seen.add(match.group(1))
+        params = match.group(2).strip()
+        if params in ("", "void"):
+            continue
+        depth, j = 1, i
+        while j < len(lines) and depth > 0:
+            depth += lines[j].count("{") - lines[j].count("}")
+            j += 1
+        body = "\n".join(lines[i:j])
+        names = [re.findall(r"\w+", p)[-1] for p in params.split(",")]
+        unused = [n for n in names if not re.search(rf"\b{n}\b", body)]
+        if unused:
+            out.append("  " + " ".join(f"(void){n};" for n in unused))
+    missing = sorted(set(entry_points) - seen)
+    if missing:
+        raise CasadiTextError(f"void_unused_parameters: the definitions of {missing} were not "
+                              "recognised in CasADi's output (has its format changed?)")
+    return "\n".join(out)
+
+
+_MIN_MAX = {
+    "casadi_fmax": ("  return fmax(x, y);",
+                    "  return (x > y || y != y) ? x : y; /* fmax: a NaN argument loses */"),
+    "casadi_fmin": ("  return fmin(x, y);",
+                    "  return (x < y || y != y) ? x : y; /* fmin: a NaN argument loses */"),
+}
+
+
+def inline_min_max(code: str) -> str:
+    """CasADi's casadi_fmax/casadi_fmin bodies without the libm call (same results: C99
+    fmax/fmin return the other argument when one is NaN)."""
+    for helper, (call, inline) in _MIN_MAX.items():
+        head = f"casadi_real {helper}(casadi_real x, casadi_real y) {{\n"
+        start = code.find(head)
+        if start < 0:
+            if re.search(rf"{helper}\(", code):
+                raise CasadiTextError(f"inline_min_max: {helper} is called but its definition "
+                                      f"'{head.strip()}' is not in CasADi's output")
+            continue
+        end = code.index("\n}\n", start)
+        body = code[start:end]
+        if body.count(call + "\n") != 1:
+            raise CasadiTextError(f"inline_min_max: the body of {helper} does not contain "
+                                  f"'{call.strip()}' once (has CasADi's output changed?)")
+        code = code[:start] + body.replace(call + "\n", inline + "\n") + code[end:]
+    return code
+
+
+_ASCII = {
+    "\u0307": "_dot", "\u0308": "_ddot", "\u0304": "_bar", "\u1d40": "^T", "\u207b": "^-",
+    "\u00b9": "1", "\u2070": "^0", "\u207a": "^+", "\u2212": "-", "\u222b": "int ",
+    "\u22a5": "^perp", "\U0001d4a9": "N_cal", "\u03d1": "vartheta",
+}
+
+
+def ascii(text: str) -> str:
+    """``text`` in ASCII for a C comment: Greek letters by name, combining dots as _dot/_ddot,
+    superscripts as ^. Raises CasadiTextError naming an unmapped character."""
+    out = []
+    for ch in unicodedata.normalize("NFD", text):
+        if ch.isascii():
+            out.append(ch)
+        elif ch in _ASCII:
+            out.append(_ASCII[ch])
+        elif unicodedata.name(ch, "").startswith("GREEK "):
+            name = unicodedata.name(ch).split()[-1].lower().replace("lamda", "lambda")
+            out.append(name.capitalize() if "CAPITAL" in unicodedata.name(ch) else name)
+        else:
+            raise CasadiTextError(f"no ASCII form for {ch!r} ({unicodedata.name(ch, '?')}) in "
+                                  f"{text!r}: add it to derive/c_text.py")
+    return "".join(out)

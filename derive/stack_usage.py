@@ -1,0 +1,72 @@
+"""Stack use of each generated ``*_eval``, measured with the compiler's -fstack-usage.
+
+The generated C has no recursion and no VLAs, so each call's stack is bounded by the frames
+along its call chain: ``<task>_<fn>_eval`` -> the CasADi entry point ``<task>_<fn>`` -> its
+kernel ``casadi_f<k>`` -> the largest static helper. The bound reported is the sum of those
+frames as the compiler (gcc or clang, -O2) states them in its .su file; frames of functions
+it inlined are already part of their callers'. A frame marked "dynamic" is an error.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from hybridgen.runtime.core.build import BuildError, compiler
+
+FLAGS = ("-std=c99", "-O2", "-fstack-usage", "-c")
+
+
+@dataclass(frozen=True)
+class StackUsage:
+    compiler: str  # e.g. "gcc 12.2.0 -O2"
+    bytes: dict[str, int]  # C eval name -> upper bound in bytes
+
+
+def _compiler_ident(cc: str) -> str:
+    text = subprocess.run([cc, "--version"], capture_output=True, text=True,
+                          check=False).stdout
+    version = re.search(r"(\d+\.\d+\.\d+)", text.split("\n")[0])
+    kind = "clang" if "clang" in text else "gcc" if "Free Software Foundation" in text else cc
+    return f"{kind} {version.group(1) if version else '?'} -O2"
+
+
+def measure(c_file: Path, include_dir: Path, entry_points: dict[str, str]) -> StackUsage | None:
+    """Bound per function: ``entry_points`` maps each ``<task>_<fn>`` to its ``_eval``. None
+    where no C compiler is available (the header then says so)."""
+    try:
+        cc = compiler()
+    except BuildError:
+        return None
+    code = c_file.read_text()
+    with tempfile.TemporaryDirectory() as tmp:
+        obj = Path(tmp) / "task.o"
+        proc = subprocess.run([cc, *FLAGS, f"-I{include_dir.resolve()}", str(c_file.resolve()),
+                               "-o", str(obj)],
+                              capture_output=True, text=True, check=False, cwd=tmp)
+        if proc.returncode != 0:
+            raise BuildError(f"stack-usage build of {c_file} failed:\n{proc.stderr}")
+        su = Path(tmp) / "task.su"
+        frames: dict[str, int] = {}
+        for line in su.read_text().splitlines():
+            where, size, kind = line.rsplit("\t", 2)
+            name = where.rsplit(":", 1)[-1]
+            if "dynamic" in kind:
+                raise BuildError(f"{c_file}: {name} has a dynamic stack frame ({kind})")
+            frames[name] = int(size)
+    kernels = dict(re.findall(r"CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, "
+                              r"casadi_real\*\* res, casadi_int\* iw, casadi_real\* w, "
+                              r"int mem\)\{\n  return (casadi_f\d+)\(", code))
+    helpers = max((size for name, size in frames.items()
+                   if name.startswith("casadi_") and not re.fullmatch(r"casadi_f\d+", name)),
+                  default=0)
+    result = {}
+    for entry, eval_name in entry_points.items():
+        if entry not in kernels:
+            raise BuildError(f"{c_file}: no CasADi entry point {entry} -> casadi_f<k> found")
+        chain = frames.get(entry, 0) + frames.get(kernels[entry], 0) + helpers
+        result[eval_name] = frames.get(eval_name, 0) + chain
+    return StackUsage(_compiler_ident(cc), result)
