@@ -96,9 +96,14 @@ class CodegenContext:
 
     def add(self, fn: cs.Function, ports: Mapping[str, Port], module: str) -> None:
         """Register ``fn`` (named after its content, e.g. "dynamics") as ``<task>_<fn>``."""
-        for port in list(fn.name_in()) + list(fn.name_out()):
-            if port not in ports:
-                raise KeyError(f"{fn.name()}: port '{port}' has no documentation")
+        for kind, names in (("input", fn.name_in()), ("output", fn.name_out())):
+            for port in names:
+                if port not in ports:
+                    raise KeyError(f"{fn.name()}: port '{port}' has no documentation")
+                wrong = set(ports[port].checks) - set(contract.PORT_CHECKS[kind])
+                if wrong:
+                    raise ValueError(f"{fn.name()}: {kind} '{port}' cannot have the checks "
+                                     f"{sorted(wrong)}")
         ins = fn.sx_in()
         renamed = cs.Function(
             f"{self.name}_{fn.name()}", ins, fn.call(ins), fn.name_in(), fn.name_out(),

@@ -7,6 +7,8 @@ derive/task.py still interprets.
 
 from __future__ import annotations
 
+import dataclasses
+
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
@@ -28,8 +30,15 @@ def _documented(builder: Callable[[Task], cs.Function], ports: Mapping[str, Port
         missing = [n for n in names if n not in ports]
         if missing:
             raise KeyError(f"{fn.name()}: ports {missing} have no documentation")
-        return Derived(fn, {n: ports[n] for n in names})
+        outputs = set(fn.name_out())
+        return Derived(fn, {n: _for_output(ports[n]) if n in outputs else ports[n]
+                            for n in names})
     return build
+
+
+def _for_output(port: Port) -> Port:
+    """An input's Port reused for an output keeps only the output checks."""
+    return dataclasses.replace(port, checks=tuple(c for c in port.checks if c == "pivot"))
 
 
 DERIVATIONS: dict[str, Derivation] = {}

@@ -230,7 +230,6 @@ size_t panda_push_contact_sizeof(int which);
  *       unit N, N m; symbol f^r; (13), 004
  *   Phi_r[6x6, column-major] robot body inverse inertia, SPD (= J M^-1 J^T)
  *       unit 1/kg, 1/(kg m^2); symbol Phi^r; (1), 004
- *       checked: symmetric
  *   b_r[6] robot body bias acceleration
  *       unit m/s^2, rad/s^2; symbol b^r; (1), 004
  *   T1[6x5, column-major] Phi^-1 S1 (S1^T Phi^-1 S1)^-1

@@ -1,0 +1,198 @@
+"""The generated header an embedder uses alone: compiles as C99 and C++17, its macros and joint
+table agree with the manifest and with Pinocchio, q_from_angles builds Pinocchio's layout, the
+stated stack bound holds, and the post-processing of CasADi's text fails loudly."""
+
+from __future__ import annotations
+
+import ctypes
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.derive import c_text
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.models import example_robot_urdf
+from hybridgen.derive.task import task_from_urdf
+from hybridgen.runtime.core.build import compiler
+
+ROOT = Path(__file__).resolve().parents[1]
+FOLDERS = sorted(p for p in (ROOT / "generated").iterdir() if p.is_dir())
+KINOVA = "kinova_description/robots/kinova.urdf"
+WARN = ["-Wall", "-Wextra", "-Werror", "-pedantic"]
+
+
+def manifest(folder: Path) -> dict:
+    return json.loads((folder / "manifest.json").read_text())
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
+@pytest.mark.parametrize("header", ["{}.h", "{}_casadi.h"])
+@pytest.mark.parametrize("language", ["c99", "c++17"])
+def test_header_compiles_alone(folder, header, language, tmp_path):
+    cxx = shutil.which("c++") or shutil.which("g++")
+    if language == "c++17" and cxx is None:
+        pytest.skip("no C++ compiler")
+    src = tmp_path / ("use.cpp" if language == "c++17" else "use.c")
+    src.write_text(f'#include "{header.format(folder.name)}"\nint main(void) {{ return 0; }}\n')
+    cc = cxx if language == "c++17" else compiler()
+    proc = subprocess.run([cc, f"-std={language}", *WARN, f"-I{folder}", "-c", str(src), "-o",
+                           str(tmp_path / "use.o")], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+
+
+def defines(folder: Path) -> dict[str, str]:
+    text = (folder / f"{folder.name}.h").read_text()
+    return dict(re.findall(r"^#define (\w+) (\S+)", text, re.MULTILINE))
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
+def test_size_macros_match_the_manifest(folder):
+    m, macros, up = manifest(folder), defines(folder), folder.name.upper()
+    assert int(macros[f"{up}_NQ"]) == m["robot"]["nq"]
+    assert int(macros[f"{up}_NV"]) == m["robot"]["nv"]
+    assert int(macros[f"{up}_NJOINTS"]) == len(m["robot"]["joints"])
+    if "contact" in m:
+        assert int(macros[f"{up}_CONTACT_RANK"]) == m["contact"]["rank"]
+    else:
+        assert f"{up}_CONTACT_RANK" not in macros
+    checked = 0
+    for fn, spec in m["functions"].items():
+        for kind in ("inputs", "outputs"):
+            for port in spec[kind]:
+                key = f"{up}_{fn.upper()}_{kind[:-4].upper()}_{port['name'].upper()}"
+                assert int(macros[key + "_LEN"]) == int(np.prod(port["shape"])), key
+                if len(port["shape"]) == 2:
+                    assert [int(macros[key + "_ROWS"]), int(macros[key + "_COLS"])] == \
+                        port["shape"], key
+                checked += 1
+    assert checked == sum(len(s["inputs"]) + len(s["outputs"]) for s in m["functions"].values())
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
+def test_every_port_is_documented_in_its_block(folder):
+    """Each function's doc block names every port with its shape, unit and (for 6D
+    quantities) frame; no unit 'various'."""
+    text = (folder / f"{folder.name}.h").read_text()
+    for fn, spec in manifest(folder)["functions"].items():
+        block = text.split(f"/* ==== {folder.name}_{fn}(", 1)[1].split("*/", 1)[0]
+        for port in spec["inputs"] + spec["outputs"]:
+            shape = "x".join(map(str, port["shape"]))
+            assert f"  {port['name']}[{shape}" in block, (fn, port["name"])
+            assert f"unit {port['unit']}" in block, (fn, port["name"])
+            if port["frame"]:
+                assert f"frame: {port['frame']}" in block, (fn, port["name"])
+        assert "Stack: <= " in block
+
+
+@pytest.fixture(scope="module")
+def jaco(tmp_path_factory):
+    """A Kinova Jaco (nq 9, nv 6: three continuous joints) generated and compiled."""
+    task = task_from_urdf(example_robot_urdf(KINOVA), "j2s6s200_end_effector", "jaco", [],
+                          ["dynamics"])
+    folder = generate(task, tmp_path_factory.mktemp("jaco") / "jaco")
+    lib = folder / "libjaco.so"
+    subprocess.run([compiler(), "-std=c99", "-O2", "-fPIC", "-shared", *WARN, f"-I{folder}",
+                    str(folder / "jaco.c"), "-o", str(lib), "-lm"], check=True)
+    return task, folder, ctypes.CDLL(str(lib))
+
+
+class JointInfo(ctypes.Structure):
+    _fields_ = [("name", ctypes.c_char_p), ("kind", ctypes.c_int), ("idx_q", ctypes.c_int),
+                ("idx_v", ctypes.c_int), ("lower", ctypes.c_double), ("upper", ctypes.c_double),
+                ("velocity", ctypes.c_double), ("effort", ctypes.c_double)]
+
+
+def test_joint_table_holds_the_urdf_limits(jaco):
+    """Names, kinds, indices and limits against the Pinocchio model built from the URDF."""
+    task, folder, lib = jaco
+    model = pin.buildModelFromUrdf(str(example_robot_urdf(KINOVA)))
+    assert (model.nq, model.nv) == (9, 6)
+    table = (JointInfo * 6).in_dll(lib, "jaco_joints")
+    kinds = {0: "revolute", 1: "prismatic", 2: "continuous"}
+    for row in table:
+        jid = model.getJointId(row.name.decode())
+        joint = model.joints[jid]
+        assert (row.idx_q, row.idx_v) == (joint.idx_q, joint.idx_v)
+        continuous = joint.nq == 2
+        assert kinds[row.kind] == ("continuous" if continuous else "revolute")
+        if continuous:
+            assert row.lower == -np.inf and row.upper == np.inf
+        else:
+            assert (row.lower, row.upper) == (model.lowerPositionLimit[joint.idx_q],
+                                              model.upperPositionLimit[joint.idx_q])
+        assert (row.velocity, row.effort) == (model.velocityLimit[joint.idx_v],
+                                              model.effortLimit[joint.idx_v])
+    assert sum(row.kind == 2 for row in table) == 3
+
+
+def test_q_from_angles_is_pinocchios_layout(jaco):
+    """q_from_angles(angles) = pin.integrate(neutral, angles) for any angles (the tangent of
+    each joint is its angle), exactly up to round-off; angles_from_q inverts it (mod 2 pi);
+    a NaN angle is refused with q zeroed."""
+    task, folder, lib = jaco
+    model = task.robot.model
+    arr = ctypes.POINTER(ctypes.c_double)
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        angles = rng.uniform(-3.0, 3.0, 6)
+        q = np.zeros(9)
+        status = lib.jaco_q_from_angles(angles.ctypes.data_as(arr), q.ctypes.data_as(arr))
+        assert status == 0
+        expected = pin.integrate(model, pin.neutral(model), angles)
+        assert np.abs(q - expected).max() <= 4e-16
+        back = np.zeros(6)
+        assert lib.jaco_angles_from_q(q.ctypes.data_as(arr), back.ctypes.data_as(arr)) == 0
+        assert np.abs(np.angle(np.exp(1j * (back - angles)))).max() <= 1e-15
+    angles[2] = np.nan
+    q = np.ones(9)
+    assert lib.jaco_q_from_angles(angles.ctypes.data_as(arr), q.ctypes.data_as(arr)) == -2
+    assert not q.any()
+
+
+def test_stack_bound_covers_the_frames(jaco):
+    """The header's bound per function is at least the _eval frame the compiler reports, and
+    the manifest carries the same number."""
+    task, folder, lib = jaco
+    m = manifest(folder)
+    text = (folder / "jaco.h").read_text()
+    bound = m["functions"]["dynamics"]["stack_bytes"]
+    assert isinstance(bound, int) and bound > 0
+    assert re.search(rf"jaco_dynamics_eval +<= {bound} bytes", text)
+    su_dir = folder / "su"
+    su_dir.mkdir()
+    subprocess.run([compiler(), "-std=c99", "-O2", "-fstack-usage", f"-I{folder}", "-c",
+                    str(folder / "jaco.c"), "-o", str(su_dir / "jaco.o")], check=True, cwd=su_dir)
+    frames = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
+              for line in (su_dir / "jaco.su").read_text().splitlines()}
+    assert frames["jaco_dynamics_eval"] <= bound
+    qualifiers = [line.split("\t")[2] for line in (su_dir / "jaco.su").read_text().splitlines()]
+    assert set(qualifiers) == {"static"}, qualifiers
+
+
+def test_postprocessing_fails_loudly_on_changed_casadi_text():
+    """Each step of derive/c_text.py raises when CasADi's text no longer has the expected
+    shape, instead of leaving the code silently unchanged."""
+    code = (ROOT / "generated/panda_rod/panda_rod.c").read_text()
+    # The committed file is post-processed: undo the min/max inlining to get CasADi's shape.
+    raw = code.replace("  return (x > y || y != y) ? x : y; /* fmax: a NaN argument loses */",
+                       "  return fmax(x, y);").replace(
+        "  return (x < y || y != y) ? x : y; /* fmin: a NaN argument loses */",
+        "  return fmin(x, y);")
+    assert c_text.inline_min_max(raw) == code
+    with pytest.raises(c_text.CasadiTextError, match="casadi_fmax"):
+        c_text.inline_min_max(raw.replace("  return fmax(x, y);", "  return my_fmax(x, y);"))
+    with pytest.raises(c_text.CasadiTextError, match="casadi_fmin"):
+        c_text.inline_min_max(raw.replace("casadi_real casadi_fmin(casadi_real x, casadi_real y)",
+                                          "double casadi_fmin(double x, double y)"))
+    with pytest.raises(c_text.CasadiTextError, match="panda_rod_nowhere"):
+        c_text.void_unused_parameters(raw, ["panda_rod_dynamics", "panda_rod_nowhere"])
+    assert "(void)mem;" in c_text.void_unused_parameters(raw, ["panda_rod_dynamics"])
+    assert c_text.ascii("θ̇'_u = Ω_f(Λ_0) Jᵀ ⁰M_f 𝒩") == "theta_dot'_u = Omega_f(Lambda_0) J^T ^0M_f N_cal"
+    with pytest.raises(c_text.CasadiTextError, match="no ASCII form"):
+        c_text.ascii("x ∈ R")
