@@ -193,6 +193,7 @@ def test_postprocessing_fails_loudly_on_changed_casadi_text():
     with pytest.raises(c_text.CasadiTextError, match="panda_rod_nowhere"):
         c_text.void_unused_parameters(raw, ["panda_rod_dynamics", "panda_rod_nowhere"])
     assert "(void)mem;" in c_text.void_unused_parameters(raw, ["panda_rod_dynamics"])
-    assert c_text.ascii("θ̇'_u = Ω_f(Λ_0) Jᵀ ⁰M_f 𝒩") == "theta_dot'_u = Omega_f(Lambda_0) J^T ^0M_f N_cal"
+    assert c_text.ascii("θ̇'_u = Ω_f(Λ_0) Jᵀ ⁰M_f 𝒩") == (
+        "theta_dot'_u = Omega_f(Lambda_0) J^T ^0M_f N_cal")
     with pytest.raises(c_text.CasadiTextError, match="no ASCII form"):
         c_text.ascii("x ∈ R")

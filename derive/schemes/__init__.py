@@ -8,7 +8,6 @@ derive/task.py still interprets.
 from __future__ import annotations
 
 import dataclasses
-
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING
 
