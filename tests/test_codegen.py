@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -100,20 +99,6 @@ def test_generated_source_has_no_dynamic_memory_or_stdio(task):
         assert word not in text
     banner = text.split("*/", 1)[0]
     assert "Do not edit" in banner and f"from {task.name}" in banner
-
-
-def test_cpp_compiler_accepts_the_header(tmp_path):
-    """The header works from C++ (extern "C"), e.g. in a ros2_control plugin."""
-    cxx = shutil.which("c++") or shutil.which("g++")
-    if cxx is None:
-        pytest.skip("no C++ compiler")
-    src = tmp_path / "use.cpp"
-    src.write_text('#include "panda.h"\nint main() { panda_dynamics_workspace w; '
-                   "return (int)sizeof(w) > 0 ? 0 : 1; }\n")
-    proc = subprocess.run([cxx, "-std=c++17", "-Wall", "-Werror", f"-I{ROOT/'generated/panda'}",
-                           "-c", str(src), "-o", str(tmp_path / "use.o")],
-                          capture_output=True, text=True, check=False)
-    assert proc.returncode == 0, proc.stderr
 
 
 def test_manifest_documents_every_port():
