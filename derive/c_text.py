@@ -107,6 +107,10 @@ def ascii(text: str) -> str:
             out.append(ch)
         elif ch in _ASCII:
             out.append(_ASCII[ch])
+        elif unicodedata.name(ch, "").startswith("SUBSCRIPT "):
+            out.append("_" + unicodedata.normalize("NFKC", ch))
+        elif unicodedata.name(ch, "").startswith("SUPERSCRIPT "):
+            out.append("^" + unicodedata.normalize("NFKC", ch))
         elif unicodedata.name(ch, "").startswith("GREEK "):
             name = unicodedata.name(ch).split()[-1].lower().replace("lamda", "lambda")
             out.append(name.capitalize() if "CAPITAL" in unicodedata.name(ch) else name)

@@ -178,7 +178,8 @@ class CodegenContext:
                 "cols": sp.size2() if len(shape) == 2 else None,
                 "shape_text": "x".join(str(s) for s in shape) + (
                     ", column-major" if len(shape) == 2 else ""),
-                "macro": macro, "unit": port.unit, "frame": port.frame,
+                "macro": macro,
+                "unit": port.unit, "frame": port.frame,
                 "symbol": c_text.ascii(port.symbol), "equation": c_text.ascii(port.equation),
                 "description": port.description, "checks": ", ".join(port.checks),
                 "symmetric": port.symmetric, "positive": port.positive, "pivot": port.pivot,
@@ -269,14 +270,17 @@ class CodegenContext:
 
 
 def _limits(model: Any, joint: Any) -> dict[str, float | None]:
-    """The URDF's limits of one joint as Pinocchio holds them; None where there is none (the
-    position of a continuous joint, whose q entries are cos and sin)."""
-    unbounded = joint.kind == "continuous"
-    lower = None if unbounded else float(model.lowerPositionLimit[joint.idx_q])
-    upper = None if unbounded else float(model.upperPositionLimit[joint.idx_q])
-    return {"lower": lower, "upper": upper,
-            "velocity": float(model.velocityLimit[joint.idx_v]),
-            "effort": float(model.effortLimit[joint.idx_v])}
+    """The URDF's limits of one joint as Pinocchio holds them; None where there is none: the
+    position of a continuous joint (its q entries are cos and sin), a position range with
+    lower >= upper and a velocity or effort limit of 0 (URDFs written without limits)."""
+    lower: float | None = float(model.lowerPositionLimit[joint.idx_q])
+    upper: float | None = float(model.upperPositionLimit[joint.idx_q])
+    if joint.kind == "continuous" or not lower < upper:  # type: ignore[operator]
+        lower = upper = None
+    velocity = float(model.velocityLimit[joint.idx_v])
+    effort = float(model.effortLimit[joint.idx_v])
+    return {"lower": lower, "upper": upper, "velocity": velocity if velocity > 0 else None,
+            "effort": effort if effort > 0 else None}
 
 
 def generate(task: Task, out_dir: str | Path) -> Path:

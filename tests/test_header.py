@@ -197,3 +197,16 @@ def test_postprocessing_fails_loudly_on_changed_casadi_text():
         "theta_dot'_u = Omega_f(Lambda_0) J^T ^0M_f N_cal")
     with pytest.raises(c_text.CasadiTextError, match="no ASCII form"):
         c_text.ascii("x ∈ R")
+
+
+def test_a_urdf_without_limits_gets_unbounded_entries():
+    """double_pendulum's URDF gives lower = upper = 0 and zero velocity and effort: no limits,
+    written as None in the manifest and +-INFINITY in the table (a clamp to 0 would freeze
+    the robot)."""
+    folder = ROOT / "generated" / "double_pendulum"
+    for joint in manifest(folder)["robot"]["joints"]:
+        assert joint["limits"] == {"lower": None, "upper": None, "velocity": None,
+                                   "effort": None}
+    source = (folder / "double_pendulum.c").read_text()
+    assert '{"joint1", DOUBLE_PENDULUM_JOINT_REVOLUTE, 0, 0, -INFINITY, INFINITY, INFINITY, ' \
+           'INFINITY}' in source

@@ -780,7 +780,7 @@ const cartesian3_peg_joint_info cartesian3_peg_joints[CARTESIAN3_PEG_NJOINTS] = 
   {"z", CARTESIAN3_PEG_JOINT_PRISMATIC, 2, 2, -0.4, 0.2, 1.0, 200.0}
 };
 
-int cartesian3_peg_q_from_angles(const double* angles, double* q) {
+int cartesian3_peg_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   for (i = 0; i < CARTESIAN3_PEG_NQ; ++i) q[i] = 0;
@@ -798,7 +798,7 @@ int cartesian3_peg_q_from_angles(const double* angles, double* q) {
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
-int cartesian3_peg_angles_from_q(const double* q, double* angles) {
+int cartesian3_peg_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   for (i = 0; i < CARTESIAN3_PEG_NJOINTS; ++i) angles[i] = 0;

@@ -23,11 +23,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   cartesian3_peg_dynamics_eval <= 24 bytes
- *   cartesian3_peg_surface_eval  <= 24 bytes
- *   cartesian3_peg_surface_coordinates_eval <= 24 bytes
- *   cartesian3_peg_surface_dynamics_eval <= 16 bytes
- *   cartesian3_peg_cole_control_eval <= 56 bytes
+ *   cartesian3_peg_dynamics_eval             <= 24 bytes
+ *   cartesian3_peg_surface_eval              <= 24 bytes
+ *   cartesian3_peg_surface_coordinates_eval  <= 24 bytes
+ *   cartesian3_peg_surface_dynamics_eval     <= 16 bytes
+ *   cartesian3_peg_cole_control_eval         <= 56 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see CARTESIAN3_PEG_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -60,6 +60,14 @@ extern "C" {
 #define CARTESIAN3_PEG_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define CARTESIAN3_PEG_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define CARTESIAN3_PEG_NAME "cartesian3_peg"
+#define CARTESIAN3_PEG_DYNAMICS_AVAILABLE 1  /* cartesian3_peg_dynamics_eval */
+#define CARTESIAN3_PEG_SURFACE_AVAILABLE 1  /* cartesian3_peg_surface_eval */
+#define CARTESIAN3_PEG_SURFACE_COORDINATES_AVAILABLE 1  /* cartesian3_peg_surface_coordinates_eval */
+#define CARTESIAN3_PEG_SURFACE_DYNAMICS_AVAILABLE 1  /* cartesian3_peg_surface_dynamics_eval */
+#define CARTESIAN3_PEG_COLE_CONTROL_AVAILABLE 1  /* cartesian3_peg_cole_control_eval */
+
 /* ---- Sizes ---- */
 #define CARTESIAN3_PEG_NQ 3  /* configuration entries (Pinocchio layout) */
 #define CARTESIAN3_PEG_NV 3  /* velocity entries = actuated joints' degrees of freedom */
@@ -74,19 +82,21 @@ typedef struct {
   int kind;           /* CARTESIAN3_PEG_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } cartesian3_peg_joint_info;
 extern const cartesian3_peg_joint_info cartesian3_peg_joints[CARTESIAN3_PEG_NJOINTS];
 
 /* q[CARTESIAN3_PEG_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns CARTESIAN3_PEG_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int cartesian3_peg_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int cartesian3_peg_angles_from_q(const double* q, double* angles);
+int cartesian3_peg_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int cartesian3_peg_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== cartesian3_peg_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 24 bytes.
@@ -125,16 +135,16 @@ int cartesian3_peg_angles_from_q(const double* q, double* angles);
 #define CARTESIAN3_PEG_DYNAMICS_OUT_J_COLS 3
 #define CARTESIAN3_PEG_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[3];
-  casadi_real q_dot[3];
+  casadi_real q[CARTESIAN3_PEG_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[CARTESIAN3_PEG_DYNAMICS_IN_Q_DOT_LEN];
 } cartesian3_peg_dynamics_in;
 typedef struct {
-  casadi_real M[9];
-  casadi_real h[3];
-  casadi_real g[3];
-  casadi_real oMf[16];
-  casadi_real J[18];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[CARTESIAN3_PEG_DYNAMICS_OUT_M_LEN];
+  casadi_real h[CARTESIAN3_PEG_DYNAMICS_OUT_H_LEN];
+  casadi_real g[CARTESIAN3_PEG_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[CARTESIAN3_PEG_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[CARTESIAN3_PEG_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[CARTESIAN3_PEG_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } cartesian3_peg_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -177,14 +187,14 @@ size_t cartesian3_peg_dynamics_sizeof(int which);
 #define CARTESIAN3_PEG_SURFACE_OUT_B_ROWS 3
 #define CARTESIAN3_PEG_SURFACE_OUT_B_COLS 2
 typedef struct {
-  casadi_real u[1];
-  casadi_real u_dot[1];
+  casadi_real u[CARTESIAN3_PEG_SURFACE_IN_U_LEN];
+  casadi_real u_dot[CARTESIAN3_PEG_SURFACE_IN_U_DOT_LEN];
 } cartesian3_peg_surface_in;
 typedef struct {
-  casadi_real phi[3];
-  casadi_real J_r[3];
-  casadi_real J_r_dot_u_dot[3];
-  casadi_real B[6];
+  casadi_real phi[CARTESIAN3_PEG_SURFACE_OUT_PHI_LEN];
+  casadi_real J_r[CARTESIAN3_PEG_SURFACE_OUT_J_R_LEN];
+  casadi_real J_r_dot_u_dot[CARTESIAN3_PEG_SURFACE_OUT_J_R_DOT_U_DOT_LEN];
+  casadi_real B[CARTESIAN3_PEG_SURFACE_OUT_B_LEN];
 } cartesian3_peg_surface_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -225,14 +235,14 @@ size_t cartesian3_peg_surface_sizeof(int which);
 #define CARTESIAN3_PEG_SURFACE_COORDINATES_OUT_X_LEN 3
 #define CARTESIAN3_PEG_SURFACE_COORDINATES_OUT_RESIDUAL_LEN 1
 typedef struct {
-  casadi_real q[3];
-  casadi_real q_dot[3];
+  casadi_real q[CARTESIAN3_PEG_SURFACE_COORDINATES_IN_Q_LEN];
+  casadi_real q_dot[CARTESIAN3_PEG_SURFACE_COORDINATES_IN_Q_DOT_LEN];
 } cartesian3_peg_surface_coordinates_in;
 typedef struct {
-  casadi_real u[1];
-  casadi_real u_dot[1];
-  casadi_real X[3];
-  casadi_real residual[1];
+  casadi_real u[CARTESIAN3_PEG_SURFACE_COORDINATES_OUT_U_LEN];
+  casadi_real u_dot[CARTESIAN3_PEG_SURFACE_COORDINATES_OUT_U_DOT_LEN];
+  casadi_real X[CARTESIAN3_PEG_SURFACE_COORDINATES_OUT_X_LEN];
+  casadi_real residual[CARTESIAN3_PEG_SURFACE_COORDINATES_OUT_RESIDUAL_LEN];
 } cartesian3_peg_surface_coordinates_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -282,17 +292,17 @@ size_t cartesian3_peg_surface_coordinates_sizeof(int which);
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_U_DDOT_LEN 1
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_LAMBDA_LEN 2
 typedef struct {
-  casadi_real q[3];
-  casadi_real q_dot[3];
-  casadi_real u[1];
-  casadi_real u_dot[1];
-  casadi_real tau[3];
+  casadi_real q[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_Q_DOT_LEN];
+  casadi_real u[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_U_LEN];
+  casadi_real u_dot[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_U_DOT_LEN];
+  casadi_real tau[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_TAU_LEN];
 } cartesian3_peg_surface_dynamics_in;
 typedef struct {
-  casadi_real H[3];
-  casadi_real N_cal[3];
-  casadi_real u_ddot[1];
-  casadi_real lambda[2];
+  casadi_real H[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_H_LEN];
+  casadi_real N_cal[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_N_CAL_LEN];
+  casadi_real u_ddot[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_U_DDOT_LEN];
+  casadi_real lambda[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_LAMBDA_LEN];
 } cartesian3_peg_surface_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[5];
@@ -383,29 +393,29 @@ size_t cartesian3_peg_surface_dynamics_sizeof(int which);
 #define CARTESIAN3_PEG_COLE_CONTROL_OUT_RESIDUAL_LEN 1
 #define CARTESIAN3_PEG_COLE_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[3];
-  casadi_real q_dot[3];
-  casadi_real u_d[1];
-  casadi_real u_dot_d[1];
-  casadi_real u_ddot_d[1];
-  casadi_real lambda_d[2];
-  casadi_real f_meas[3];
-  casadi_real z[2];
-  casadi_real k_p[1];
-  casadi_real k_v[1];
-  casadi_real k_f[1];
-  casadi_real dt[1];
+  casadi_real q[CARTESIAN3_PEG_COLE_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[CARTESIAN3_PEG_COLE_CONTROL_IN_Q_DOT_LEN];
+  casadi_real u_d[CARTESIAN3_PEG_COLE_CONTROL_IN_U_D_LEN];
+  casadi_real u_dot_d[CARTESIAN3_PEG_COLE_CONTROL_IN_U_DOT_D_LEN];
+  casadi_real u_ddot_d[CARTESIAN3_PEG_COLE_CONTROL_IN_U_DDOT_D_LEN];
+  casadi_real lambda_d[CARTESIAN3_PEG_COLE_CONTROL_IN_LAMBDA_D_LEN];
+  casadi_real f_meas[CARTESIAN3_PEG_COLE_CONTROL_IN_F_MEAS_LEN];
+  casadi_real z[CARTESIAN3_PEG_COLE_CONTROL_IN_Z_LEN];
+  casadi_real k_p[CARTESIAN3_PEG_COLE_CONTROL_IN_K_P_LEN];
+  casadi_real k_v[CARTESIAN3_PEG_COLE_CONTROL_IN_K_V_LEN];
+  casadi_real k_f[CARTESIAN3_PEG_COLE_CONTROL_IN_K_F_LEN];
+  casadi_real dt[CARTESIAN3_PEG_COLE_CONTROL_IN_DT_LEN];
 } cartesian3_peg_cole_control_in;
 typedef struct {
-  casadi_real tau[3];
-  casadi_real u[1];
-  casadi_real u_dot[1];
-  casadi_real lambda[2];
-  casadi_real e_r[1];
-  casadi_real e_f[2];
-  casadi_real z_next[2];
-  casadi_real residual[1];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[CARTESIAN3_PEG_COLE_CONTROL_OUT_TAU_LEN];
+  casadi_real u[CARTESIAN3_PEG_COLE_CONTROL_OUT_U_LEN];
+  casadi_real u_dot[CARTESIAN3_PEG_COLE_CONTROL_OUT_U_DOT_LEN];
+  casadi_real lambda[CARTESIAN3_PEG_COLE_CONTROL_OUT_LAMBDA_LEN];
+  casadi_real e_r[CARTESIAN3_PEG_COLE_CONTROL_OUT_E_R_LEN];
+  casadi_real e_f[CARTESIAN3_PEG_COLE_CONTROL_OUT_E_F_LEN];
+  casadi_real z_next[CARTESIAN3_PEG_COLE_CONTROL_OUT_Z_NEXT_LEN];
+  casadi_real residual[CARTESIAN3_PEG_COLE_CONTROL_OUT_RESIDUAL_LEN];
+  casadi_real pivot_ratio[CARTESIAN3_PEG_COLE_CONTROL_OUT_PIVOT_RATIO_LEN];
 } cartesian3_peg_cole_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[12];

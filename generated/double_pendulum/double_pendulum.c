@@ -825,11 +825,11 @@ static int double_pendulum_finite(const casadi_real* x, int n) {
 }
 
 const double_pendulum_joint_info double_pendulum_joints[DOUBLE_PENDULUM_NJOINTS] = {
-  {"joint1", DOUBLE_PENDULUM_JOINT_REVOLUTE, 0, 0, 0.0, 0.0, 0.0, 0.0},
-  {"joint2", DOUBLE_PENDULUM_JOINT_REVOLUTE, 1, 1, 0.0, 0.0, 0.0, 0.0}
+  {"joint1", DOUBLE_PENDULUM_JOINT_REVOLUTE, 0, 0, -INFINITY, INFINITY, INFINITY, INFINITY},
+  {"joint2", DOUBLE_PENDULUM_JOINT_REVOLUTE, 1, 1, -INFINITY, INFINITY, INFINITY, INFINITY}
 };
 
-int double_pendulum_q_from_angles(const double* angles, double* q) {
+int double_pendulum_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   for (i = 0; i < DOUBLE_PENDULUM_NQ; ++i) q[i] = 0;
@@ -847,7 +847,7 @@ int double_pendulum_q_from_angles(const double* angles, double* q) {
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
-int double_pendulum_angles_from_q(const double* q, double* angles) {
+int double_pendulum_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   for (i = 0; i < DOUBLE_PENDULUM_NJOINTS; ++i) angles[i] = 0;

@@ -23,10 +23,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   double_pendulum_dynamics_eval <= 56 bytes
- *   double_pendulum_inverse_dynamics_eval <= 24 bytes
- *   double_pendulum_coriolis_eval <= 24 bytes
- *   double_pendulum_regressor_eval <= 24 bytes
+ *   double_pendulum_dynamics_eval            <= 56 bytes
+ *   double_pendulum_inverse_dynamics_eval    <= 24 bytes
+ *   double_pendulum_coriolis_eval            <= 24 bytes
+ *   double_pendulum_regressor_eval           <= 24 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see DOUBLE_PENDULUM_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -59,6 +59,13 @@ extern "C" {
 #define DOUBLE_PENDULUM_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define DOUBLE_PENDULUM_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define DOUBLE_PENDULUM_NAME "double_pendulum"
+#define DOUBLE_PENDULUM_DYNAMICS_AVAILABLE 1  /* double_pendulum_dynamics_eval */
+#define DOUBLE_PENDULUM_INVERSE_DYNAMICS_AVAILABLE 1  /* double_pendulum_inverse_dynamics_eval */
+#define DOUBLE_PENDULUM_CORIOLIS_AVAILABLE 1  /* double_pendulum_coriolis_eval */
+#define DOUBLE_PENDULUM_REGRESSOR_AVAILABLE 1  /* double_pendulum_regressor_eval */
+
 /* ---- Sizes ---- */
 #define DOUBLE_PENDULUM_NQ 2  /* configuration entries (Pinocchio layout) */
 #define DOUBLE_PENDULUM_NV 2  /* velocity entries = actuated joints' degrees of freedom */
@@ -73,19 +80,21 @@ typedef struct {
   int kind;           /* DOUBLE_PENDULUM_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } double_pendulum_joint_info;
 extern const double_pendulum_joint_info double_pendulum_joints[DOUBLE_PENDULUM_NJOINTS];
 
 /* q[DOUBLE_PENDULUM_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns DOUBLE_PENDULUM_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int double_pendulum_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int double_pendulum_angles_from_q(const double* q, double* angles);
+int double_pendulum_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int double_pendulum_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== double_pendulum_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 56 bytes.
@@ -124,16 +133,16 @@ int double_pendulum_angles_from_q(const double* q, double* angles);
 #define DOUBLE_PENDULUM_DYNAMICS_OUT_J_COLS 2
 #define DOUBLE_PENDULUM_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[2];
-  casadi_real q_dot[2];
+  casadi_real q[DOUBLE_PENDULUM_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[DOUBLE_PENDULUM_DYNAMICS_IN_Q_DOT_LEN];
 } double_pendulum_dynamics_in;
 typedef struct {
-  casadi_real M[4];
-  casadi_real h[2];
-  casadi_real g[2];
-  casadi_real oMf[16];
-  casadi_real J[12];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[DOUBLE_PENDULUM_DYNAMICS_OUT_M_LEN];
+  casadi_real h[DOUBLE_PENDULUM_DYNAMICS_OUT_H_LEN];
+  casadi_real g[DOUBLE_PENDULUM_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[DOUBLE_PENDULUM_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[DOUBLE_PENDULUM_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[DOUBLE_PENDULUM_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } double_pendulum_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -168,12 +177,12 @@ size_t double_pendulum_dynamics_sizeof(int which);
 #define DOUBLE_PENDULUM_INVERSE_DYNAMICS_IN_Q_DDOT_LEN 2
 #define DOUBLE_PENDULUM_INVERSE_DYNAMICS_OUT_TAU_LEN 2
 typedef struct {
-  casadi_real q[2];
-  casadi_real q_dot[2];
-  casadi_real q_ddot[2];
+  casadi_real q[DOUBLE_PENDULUM_INVERSE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[DOUBLE_PENDULUM_INVERSE_DYNAMICS_IN_Q_DOT_LEN];
+  casadi_real q_ddot[DOUBLE_PENDULUM_INVERSE_DYNAMICS_IN_Q_DDOT_LEN];
 } double_pendulum_inverse_dynamics_in;
 typedef struct {
-  casadi_real tau[2];
+  casadi_real tau[DOUBLE_PENDULUM_INVERSE_DYNAMICS_OUT_TAU_LEN];
 } double_pendulum_inverse_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -212,12 +221,12 @@ size_t double_pendulum_inverse_dynamics_sizeof(int which);
 #define DOUBLE_PENDULUM_CORIOLIS_OUT_M_DOT_ROWS 2
 #define DOUBLE_PENDULUM_CORIOLIS_OUT_M_DOT_COLS 2
 typedef struct {
-  casadi_real q[2];
-  casadi_real q_dot[2];
+  casadi_real q[DOUBLE_PENDULUM_CORIOLIS_IN_Q_LEN];
+  casadi_real q_dot[DOUBLE_PENDULUM_CORIOLIS_IN_Q_DOT_LEN];
 } double_pendulum_coriolis_in;
 typedef struct {
-  casadi_real C[4];
-  casadi_real M_dot[4];
+  casadi_real C[DOUBLE_PENDULUM_CORIOLIS_OUT_C_LEN];
+  casadi_real M_dot[DOUBLE_PENDULUM_CORIOLIS_OUT_M_DOT_LEN];
 } double_pendulum_coriolis_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -254,12 +263,12 @@ size_t double_pendulum_coriolis_sizeof(int which);
 #define DOUBLE_PENDULUM_REGRESSOR_OUT_Y_ROWS 2
 #define DOUBLE_PENDULUM_REGRESSOR_OUT_Y_COLS 20
 typedef struct {
-  casadi_real q[2];
-  casadi_real q_dot[2];
-  casadi_real q_ddot[2];
+  casadi_real q[DOUBLE_PENDULUM_REGRESSOR_IN_Q_LEN];
+  casadi_real q_dot[DOUBLE_PENDULUM_REGRESSOR_IN_Q_DOT_LEN];
+  casadi_real q_ddot[DOUBLE_PENDULUM_REGRESSOR_IN_Q_DDOT_LEN];
 } double_pendulum_regressor_in;
 typedef struct {
-  casadi_real Y[40];
+  casadi_real Y[DOUBLE_PENDULUM_REGRESSOR_OUT_Y_LEN];
 } double_pendulum_regressor_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];

@@ -9468,7 +9468,7 @@ const hand_pen_joint_info hand_pen_joints[HAND_PEN_NJOINTS] = {
   {"f2_finger_middle_to_lower_joint", HAND_PEN_JOINT_REVOLUTE, 8, 8, -3.14159265359, 3.14159265359, 1000.0, 1000.0}
 };
 
-int hand_pen_q_from_angles(const double* angles, double* q) {
+int hand_pen_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return HAND_PEN_STATUS_NULL_POINTER;
   for (i = 0; i < HAND_PEN_NQ; ++i) q[i] = 0;
@@ -9486,7 +9486,7 @@ int hand_pen_q_from_angles(const double* angles, double* q) {
   return HAND_PEN_STATUS_OK;
 }
 
-int hand_pen_angles_from_q(const double* q, double* angles) {
+int hand_pen_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return HAND_PEN_STATUS_NULL_POINTER;
   for (i = 0; i < HAND_PEN_NJOINTS; ++i) angles[i] = 0;

@@ -23,9 +23,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   hand_pen_dynamics_eval       <= 72 bytes
- *   hand_pen_grasp_eval          <= 72 bytes
- *   hand_pen_hand_control_eval   <= 88 bytes
+ *   hand_pen_dynamics_eval                   <= 72 bytes
+ *   hand_pen_grasp_eval                      <= 72 bytes
+ *   hand_pen_hand_control_eval               <= 88 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see HAND_PEN_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -58,6 +58,12 @@ extern "C" {
 #define HAND_PEN_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define HAND_PEN_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define HAND_PEN_NAME "hand_pen"
+#define HAND_PEN_DYNAMICS_AVAILABLE 1  /* hand_pen_dynamics_eval */
+#define HAND_PEN_GRASP_AVAILABLE 1  /* hand_pen_grasp_eval */
+#define HAND_PEN_HAND_CONTROL_AVAILABLE 1  /* hand_pen_hand_control_eval */
+
 /* ---- Sizes ---- */
 #define HAND_PEN_NQ 9  /* configuration entries (Pinocchio layout) */
 #define HAND_PEN_NV 9  /* velocity entries = actuated joints' degrees of freedom */
@@ -72,19 +78,21 @@ typedef struct {
   int kind;           /* HAND_PEN_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } hand_pen_joint_info;
 extern const hand_pen_joint_info hand_pen_joints[HAND_PEN_NJOINTS];
 
 /* q[HAND_PEN_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns HAND_PEN_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int hand_pen_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int hand_pen_angles_from_q(const double* q, double* angles);
+int hand_pen_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int hand_pen_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== hand_pen_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -123,16 +131,16 @@ int hand_pen_angles_from_q(const double* q, double* angles);
 #define HAND_PEN_DYNAMICS_OUT_J_COLS 9
 #define HAND_PEN_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[9];
-  casadi_real q_dot[9];
+  casadi_real q[HAND_PEN_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[HAND_PEN_DYNAMICS_IN_Q_DOT_LEN];
 } hand_pen_dynamics_in;
 typedef struct {
-  casadi_real M[81];
-  casadi_real h[9];
-  casadi_real g[9];
-  casadi_real oMf[16];
-  casadi_real J[54];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[HAND_PEN_DYNAMICS_OUT_M_LEN];
+  casadi_real h[HAND_PEN_DYNAMICS_OUT_H_LEN];
+  casadi_real g[HAND_PEN_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[HAND_PEN_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[HAND_PEN_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[HAND_PEN_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } hand_pen_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -191,18 +199,18 @@ size_t hand_pen_dynamics_sizeof(int which);
 #define HAND_PEN_GRASP_OUT_U_DOT_LEN 5
 #define HAND_PEN_GRASP_OUT_GRASP_RESIDUAL_LEN 1
 typedef struct {
-  casadi_real q[9];
-  casadi_real q_dot[9];
+  casadi_real q[HAND_PEN_GRASP_IN_Q_LEN];
+  casadi_real q_dot[HAND_PEN_GRASP_IN_Q_DOT_LEN];
 } hand_pen_grasp_in;
 typedef struct {
-  casadi_real G[54];
-  casadi_real U_bar[36];
-  casadi_real J_hand[81];
-  casadi_real X_s[6];
-  casadi_real Y[6];
-  casadi_real u[5];
-  casadi_real u_dot[5];
-  casadi_real grasp_residual[1];
+  casadi_real G[HAND_PEN_GRASP_OUT_G_LEN];
+  casadi_real U_bar[HAND_PEN_GRASP_OUT_U_BAR_LEN];
+  casadi_real J_hand[HAND_PEN_GRASP_OUT_J_HAND_LEN];
+  casadi_real X_s[HAND_PEN_GRASP_OUT_X_S_LEN];
+  casadi_real Y[HAND_PEN_GRASP_OUT_Y_LEN];
+  casadi_real u[HAND_PEN_GRASP_OUT_U_LEN];
+  casadi_real u_dot[HAND_PEN_GRASP_OUT_U_DOT_LEN];
+  casadi_real grasp_residual[HAND_PEN_GRASP_OUT_GRASP_RESIDUAL_LEN];
 } hand_pen_grasp_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -312,35 +320,35 @@ size_t hand_pen_grasp_sizeof(int which);
 #define HAND_PEN_HAND_CONTROL_OUT_GRASP_RESIDUAL_LEN 1
 #define HAND_PEN_HAND_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[9];
-  casadi_real q_dot[9];
-  casadi_real u_d[5];
-  casadi_real u_dot_d[5];
-  casadi_real u_ddot_d[5];
-  casadi_real lambda_d[1];
-  casadi_real f_meas[6];
-  casadi_real z[1];
-  casadi_real k_p[1];
-  casadi_real k_v[1];
-  casadi_real k_f[1];
-  casadi_real dt[1];
-  casadi_real mu[1];
-  casadi_real margin[1];
-  casadi_real s_max[1];
+  casadi_real q[HAND_PEN_HAND_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[HAND_PEN_HAND_CONTROL_IN_Q_DOT_LEN];
+  casadi_real u_d[HAND_PEN_HAND_CONTROL_IN_U_D_LEN];
+  casadi_real u_dot_d[HAND_PEN_HAND_CONTROL_IN_U_DOT_D_LEN];
+  casadi_real u_ddot_d[HAND_PEN_HAND_CONTROL_IN_U_DDOT_D_LEN];
+  casadi_real lambda_d[HAND_PEN_HAND_CONTROL_IN_LAMBDA_D_LEN];
+  casadi_real f_meas[HAND_PEN_HAND_CONTROL_IN_F_MEAS_LEN];
+  casadi_real z[HAND_PEN_HAND_CONTROL_IN_Z_LEN];
+  casadi_real k_p[HAND_PEN_HAND_CONTROL_IN_K_P_LEN];
+  casadi_real k_v[HAND_PEN_HAND_CONTROL_IN_K_V_LEN];
+  casadi_real k_f[HAND_PEN_HAND_CONTROL_IN_K_F_LEN];
+  casadi_real dt[HAND_PEN_HAND_CONTROL_IN_DT_LEN];
+  casadi_real mu[HAND_PEN_HAND_CONTROL_IN_MU_LEN];
+  casadi_real margin[HAND_PEN_HAND_CONTROL_IN_MARGIN_LEN];
+  casadi_real s_max[HAND_PEN_HAND_CONTROL_IN_S_MAX_LEN];
 } hand_pen_hand_control_in;
 typedef struct {
-  casadi_real tau[9];
-  casadi_real u[5];
-  casadi_real u_dot[5];
-  casadi_real lambda[1];
-  casadi_real e_r[5];
-  casadi_real e_f[1];
-  casadi_real z_next[1];
-  casadi_real f_c[9];
-  casadi_real squeeze[1];
-  casadi_real margins[3];
-  casadi_real grasp_residual[1];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[HAND_PEN_HAND_CONTROL_OUT_TAU_LEN];
+  casadi_real u[HAND_PEN_HAND_CONTROL_OUT_U_LEN];
+  casadi_real u_dot[HAND_PEN_HAND_CONTROL_OUT_U_DOT_LEN];
+  casadi_real lambda[HAND_PEN_HAND_CONTROL_OUT_LAMBDA_LEN];
+  casadi_real e_r[HAND_PEN_HAND_CONTROL_OUT_E_R_LEN];
+  casadi_real e_f[HAND_PEN_HAND_CONTROL_OUT_E_F_LEN];
+  casadi_real z_next[HAND_PEN_HAND_CONTROL_OUT_Z_NEXT_LEN];
+  casadi_real f_c[HAND_PEN_HAND_CONTROL_OUT_F_C_LEN];
+  casadi_real squeeze[HAND_PEN_HAND_CONTROL_OUT_SQUEEZE_LEN];
+  casadi_real margins[HAND_PEN_HAND_CONTROL_OUT_MARGINS_LEN];
+  casadi_real grasp_residual[HAND_PEN_HAND_CONTROL_OUT_GRASP_RESIDUAL_LEN];
+  casadi_real pivot_ratio[HAND_PEN_HAND_CONTROL_OUT_PIVOT_RATIO_LEN];
 } hand_pen_hand_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[15];

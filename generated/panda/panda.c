@@ -10994,7 +10994,7 @@ const panda_joint_info panda_joints[PANDA_NJOINTS] = {
   {"panda_joint7", PANDA_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
 };
 
-int panda_q_from_angles(const double* angles, double* q) {
+int panda_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return PANDA_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_NQ; ++i) q[i] = 0;
@@ -11012,7 +11012,7 @@ int panda_q_from_angles(const double* angles, double* q) {
   return PANDA_STATUS_OK;
 }
 
-int panda_angles_from_q(const double* q, double* angles) {
+int panda_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return PANDA_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_NJOINTS; ++i) angles[i] = 0;

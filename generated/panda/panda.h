@@ -23,11 +23,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_dynamics_eval          <= 72 bytes
- *   panda_inverse_dynamics_eval  <= 24 bytes
- *   panda_coriolis_eval          <= 40 bytes
- *   panda_euler_pose_eval        <= 40 bytes
- *   panda_regressor_eval         <= 24 bytes
+ *   panda_dynamics_eval                      <= 72 bytes
+ *   panda_inverse_dynamics_eval              <= 24 bytes
+ *   panda_coriolis_eval                      <= 40 bytes
+ *   panda_euler_pose_eval                    <= 40 bytes
+ *   panda_regressor_eval                     <= 24 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see PANDA_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -60,6 +60,14 @@ extern "C" {
 #define PANDA_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define PANDA_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define PANDA_NAME "panda"
+#define PANDA_DYNAMICS_AVAILABLE 1  /* panda_dynamics_eval */
+#define PANDA_INVERSE_DYNAMICS_AVAILABLE 1  /* panda_inverse_dynamics_eval */
+#define PANDA_CORIOLIS_AVAILABLE 1  /* panda_coriolis_eval */
+#define PANDA_EULER_POSE_AVAILABLE 1  /* panda_euler_pose_eval */
+#define PANDA_REGRESSOR_AVAILABLE 1  /* panda_regressor_eval */
+
 /* ---- Sizes ---- */
 #define PANDA_NQ 7  /* configuration entries (Pinocchio layout) */
 #define PANDA_NV 7  /* velocity entries = actuated joints' degrees of freedom */
@@ -74,19 +82,21 @@ typedef struct {
   int kind;           /* PANDA_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } panda_joint_info;
 extern const panda_joint_info panda_joints[PANDA_NJOINTS];
 
 /* q[PANDA_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns PANDA_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int panda_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int panda_angles_from_q(const double* q, double* angles);
+int panda_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int panda_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -125,16 +135,16 @@ int panda_angles_from_q(const double* q, double* angles);
 #define PANDA_DYNAMICS_OUT_J_COLS 7
 #define PANDA_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
+  casadi_real q[PANDA_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_DYNAMICS_IN_Q_DOT_LEN];
 } panda_dynamics_in;
 typedef struct {
-  casadi_real M[49];
-  casadi_real h[7];
-  casadi_real g[7];
-  casadi_real oMf[16];
-  casadi_real J[42];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[PANDA_DYNAMICS_OUT_M_LEN];
+  casadi_real h[PANDA_DYNAMICS_OUT_H_LEN];
+  casadi_real g[PANDA_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[PANDA_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[PANDA_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[PANDA_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -169,12 +179,12 @@ size_t panda_dynamics_sizeof(int which);
 #define PANDA_INVERSE_DYNAMICS_IN_Q_DDOT_LEN 7
 #define PANDA_INVERSE_DYNAMICS_OUT_TAU_LEN 7
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real q_ddot[7];
+  casadi_real q[PANDA_INVERSE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_INVERSE_DYNAMICS_IN_Q_DOT_LEN];
+  casadi_real q_ddot[PANDA_INVERSE_DYNAMICS_IN_Q_DDOT_LEN];
 } panda_inverse_dynamics_in;
 typedef struct {
-  casadi_real tau[7];
+  casadi_real tau[PANDA_INVERSE_DYNAMICS_OUT_TAU_LEN];
 } panda_inverse_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -213,12 +223,12 @@ size_t panda_inverse_dynamics_sizeof(int which);
 #define PANDA_CORIOLIS_OUT_M_DOT_ROWS 7
 #define PANDA_CORIOLIS_OUT_M_DOT_COLS 7
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
+  casadi_real q[PANDA_CORIOLIS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_CORIOLIS_IN_Q_DOT_LEN];
 } panda_coriolis_in;
 typedef struct {
-  casadi_real C[49];
-  casadi_real M_dot[49];
+  casadi_real C[PANDA_CORIOLIS_OUT_C_LEN];
+  casadi_real M_dot[PANDA_CORIOLIS_OUT_M_DOT_LEN];
 } panda_coriolis_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -257,12 +267,12 @@ size_t panda_coriolis_sizeof(int which);
 #define PANDA_EULER_POSE_OUT_J_A_ROWS 6
 #define PANDA_EULER_POSE_OUT_J_A_COLS 7
 typedef struct {
-  casadi_real q[7];
+  casadi_real q[PANDA_EULER_POSE_IN_Q_LEN];
 } panda_euler_pose_in;
 typedef struct {
-  casadi_real X[6];
-  casadi_real P[36];
-  casadi_real J_A[42];
+  casadi_real X[PANDA_EULER_POSE_OUT_X_LEN];
+  casadi_real P[PANDA_EULER_POSE_OUT_P_LEN];
+  casadi_real J_A[PANDA_EULER_POSE_OUT_J_A_LEN];
 } panda_euler_pose_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[1];
@@ -299,12 +309,12 @@ size_t panda_euler_pose_sizeof(int which);
 #define PANDA_REGRESSOR_OUT_Y_ROWS 7
 #define PANDA_REGRESSOR_OUT_Y_COLS 70
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real q_ddot[7];
+  casadi_real q[PANDA_REGRESSOR_IN_Q_LEN];
+  casadi_real q_dot[PANDA_REGRESSOR_IN_Q_DOT_LEN];
+  casadi_real q_ddot[PANDA_REGRESSOR_IN_Q_DDOT_LEN];
 } panda_regressor_in;
 typedef struct {
-  casadi_real Y[490];
+  casadi_real Y[PANDA_REGRESSOR_OUT_Y_LEN];
 } panda_regressor_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];

@@ -8618,7 +8618,7 @@ const panda_plane_joint_info panda_plane_joints[PANDA_PLANE_NJOINTS] = {
   {"panda_joint7", PANDA_PLANE_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
 };
 
-int panda_plane_q_from_angles(const double* angles, double* q) {
+int panda_plane_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return PANDA_PLANE_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_PLANE_NQ; ++i) q[i] = 0;
@@ -8636,7 +8636,7 @@ int panda_plane_q_from_angles(const double* angles, double* q) {
   return PANDA_PLANE_STATUS_OK;
 }
 
-int panda_plane_angles_from_q(const double* q, double* angles) {
+int panda_plane_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return PANDA_PLANE_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_PLANE_NJOINTS; ++i) angles[i] = 0;

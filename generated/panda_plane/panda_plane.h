@@ -23,10 +23,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_plane_dynamics_eval    <= 72 bytes
- *   panda_plane_contact_eval     <= 56 bytes
- *   panda_plane_decoupled_control_eval <= 120 bytes
- *   panda_plane_force_loop_eval  <= 104 bytes
+ *   panda_plane_dynamics_eval                <= 72 bytes
+ *   panda_plane_contact_eval                 <= 56 bytes
+ *   panda_plane_decoupled_control_eval       <= 120 bytes
+ *   panda_plane_force_loop_eval              <= 104 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see PANDA_PLANE_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -59,6 +59,13 @@ extern "C" {
 #define PANDA_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define PANDA_PLANE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define PANDA_PLANE_NAME "panda_plane"
+#define PANDA_PLANE_DYNAMICS_AVAILABLE 1  /* panda_plane_dynamics_eval */
+#define PANDA_PLANE_CONTACT_AVAILABLE 1  /* panda_plane_contact_eval */
+#define PANDA_PLANE_DECOUPLED_CONTROL_AVAILABLE 1  /* panda_plane_decoupled_control_eval */
+#define PANDA_PLANE_FORCE_LOOP_AVAILABLE 1  /* panda_plane_force_loop_eval */
+
 /* ---- Sizes ---- */
 #define PANDA_PLANE_NQ 7  /* configuration entries (Pinocchio layout) */
 #define PANDA_PLANE_NV 7  /* velocity entries = actuated joints' degrees of freedom */
@@ -74,19 +81,21 @@ typedef struct {
   int kind;           /* PANDA_PLANE_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } panda_plane_joint_info;
 extern const panda_plane_joint_info panda_plane_joints[PANDA_PLANE_NJOINTS];
 
 /* q[PANDA_PLANE_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns PANDA_PLANE_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int panda_plane_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int panda_plane_angles_from_q(const double* q, double* angles);
+int panda_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int panda_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -125,16 +134,16 @@ int panda_plane_angles_from_q(const double* q, double* angles);
 #define PANDA_PLANE_DYNAMICS_OUT_J_COLS 7
 #define PANDA_PLANE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
+  casadi_real q[PANDA_PLANE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_PLANE_DYNAMICS_IN_Q_DOT_LEN];
 } panda_plane_dynamics_in;
 typedef struct {
-  casadi_real M[49];
-  casadi_real h[7];
-  casadi_real g[7];
-  casadi_real oMf[16];
-  casadi_real J[42];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[PANDA_PLANE_DYNAMICS_OUT_M_LEN];
+  casadi_real h[PANDA_PLANE_DYNAMICS_OUT_H_LEN];
+  casadi_real g[PANDA_PLANE_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[PANDA_PLANE_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[PANDA_PLANE_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[PANDA_PLANE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_plane_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -182,15 +191,15 @@ size_t panda_plane_dynamics_sizeof(int which);
 #define PANDA_PLANE_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define PANDA_PLANE_CONTACT_OUT_THETA_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real v_e[6];
+  casadi_real q[PANDA_PLANE_CONTACT_IN_Q_LEN];
+  casadi_real q_dot[PANDA_PLANE_CONTACT_IN_Q_DOT_LEN];
+  casadi_real v_e[PANDA_PLANE_CONTACT_IN_V_E_LEN];
 } panda_plane_contact_in;
 typedef struct {
-  casadi_real N[18];
-  casadi_real T[18];
-  casadi_real T_dot_beta[6];
-  casadi_real theta[6];
+  casadi_real N[PANDA_PLANE_CONTACT_OUT_N_LEN];
+  casadi_real T[PANDA_PLANE_CONTACT_OUT_T_LEN];
+  casadi_real T_dot_beta[PANDA_PLANE_CONTACT_OUT_T_DOT_BETA_LEN];
+  casadi_real theta[PANDA_PLANE_CONTACT_OUT_THETA_LEN];
 } panda_plane_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -278,25 +287,25 @@ size_t panda_plane_contact_sizeof(int which);
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real N[18];
-  casadi_real T[18];
-  casadi_real T_dot_beta[6];
-  casadi_real Phi_e[36];
-  casadi_real b_e[6];
-  casadi_real A[36];
-  casadi_real B[36];
-  casadi_real theta_dot_prime_u[6];
-  casadi_real f_c_u[6];
-  casadi_real tau_0[7];
+  casadi_real q[PANDA_PLANE_DECOUPLED_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[PANDA_PLANE_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
+  casadi_real N[PANDA_PLANE_DECOUPLED_CONTROL_IN_N_LEN];
+  casadi_real T[PANDA_PLANE_DECOUPLED_CONTROL_IN_T_LEN];
+  casadi_real T_dot_beta[PANDA_PLANE_DECOUPLED_CONTROL_IN_T_DOT_BETA_LEN];
+  casadi_real Phi_e[PANDA_PLANE_DECOUPLED_CONTROL_IN_PHI_E_LEN];
+  casadi_real b_e[PANDA_PLANE_DECOUPLED_CONTROL_IN_B_E_LEN];
+  casadi_real A[PANDA_PLANE_DECOUPLED_CONTROL_IN_A_LEN];
+  casadi_real B[PANDA_PLANE_DECOUPLED_CONTROL_IN_B_LEN];
+  casadi_real theta_dot_prime_u[PANDA_PLANE_DECOUPLED_CONTROL_IN_THETA_DOT_PRIME_U_LEN];
+  casadi_real f_c_u[PANDA_PLANE_DECOUPLED_CONTROL_IN_F_C_U_LEN];
+  casadi_real tau_0[PANDA_PLANE_DECOUPLED_CONTROL_IN_TAU_0_LEN];
 } panda_plane_decoupled_control_in;
 typedef struct {
-  casadi_real tau[7];
-  casadi_real f[6];
-  casadi_real theta_dot_prime_cmd[6];
-  casadi_real f_c_cmd[6];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[PANDA_PLANE_DECOUPLED_CONTROL_OUT_TAU_LEN];
+  casadi_real f[PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_LEN];
+  casadi_real theta_dot_prime_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
+  casadi_real f_c_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
+  casadi_real pivot_ratio[PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
 } panda_plane_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[12];
@@ -371,23 +380,23 @@ size_t panda_plane_decoupled_control_sizeof(int which);
 #define PANDA_PLANE_FORCE_LOOP_OUT_POWER_PROJECTED_LEN 1
 #define PANDA_PLANE_FORCE_LOOP_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real f_meas[6];
-  casadi_real theta[6];
-  casadi_real N[18];
-  casadi_real Lambda_0o[36];
-  casadi_real alpha_d[3];
-  casadi_real z[3];
-  casadi_real k_p[3];
-  casadi_real k_i[3];
-  casadi_real dt[1];
+  casadi_real f_meas[PANDA_PLANE_FORCE_LOOP_IN_F_MEAS_LEN];
+  casadi_real theta[PANDA_PLANE_FORCE_LOOP_IN_THETA_LEN];
+  casadi_real N[PANDA_PLANE_FORCE_LOOP_IN_N_LEN];
+  casadi_real Lambda_0o[PANDA_PLANE_FORCE_LOOP_IN_LAMBDA_0O_LEN];
+  casadi_real alpha_d[PANDA_PLANE_FORCE_LOOP_IN_ALPHA_D_LEN];
+  casadi_real z[PANDA_PLANE_FORCE_LOOP_IN_Z_LEN];
+  casadi_real k_p[PANDA_PLANE_FORCE_LOOP_IN_K_P_LEN];
+  casadi_real k_i[PANDA_PLANE_FORCE_LOOP_IN_K_I_LEN];
+  casadi_real dt[PANDA_PLANE_FORCE_LOOP_IN_DT_LEN];
 } panda_plane_force_loop_in;
 typedef struct {
-  casadi_real alpha_meas[3];
-  casadi_real f_c_u[6];
-  casadi_real z_next[3];
-  casadi_real power[1];
-  casadi_real power_projected[1];
-  casadi_real pivot_ratio[1];
+  casadi_real alpha_meas[PANDA_PLANE_FORCE_LOOP_OUT_ALPHA_MEAS_LEN];
+  casadi_real f_c_u[PANDA_PLANE_FORCE_LOOP_OUT_F_C_U_LEN];
+  casadi_real z_next[PANDA_PLANE_FORCE_LOOP_OUT_Z_NEXT_LEN];
+  casadi_real power[PANDA_PLANE_FORCE_LOOP_OUT_POWER_LEN];
+  casadi_real power_projected[PANDA_PLANE_FORCE_LOOP_OUT_POWER_PROJECTED_LEN];
+  casadi_real pivot_ratio[PANDA_PLANE_FORCE_LOOP_OUT_PIVOT_RATIO_LEN];
 } panda_plane_force_loop_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[9];

@@ -11321,7 +11321,7 @@ const panda_push_joint_info panda_push_joints[PANDA_PUSH_NJOINTS] = {
   {"panda_joint7", PANDA_PUSH_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
 };
 
-int panda_push_q_from_angles(const double* angles, double* q) {
+int panda_push_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return PANDA_PUSH_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_PUSH_NQ; ++i) q[i] = 0;
@@ -11339,7 +11339,7 @@ int panda_push_q_from_angles(const double* angles, double* q) {
   return PANDA_PUSH_STATUS_OK;
 }
 
-int panda_push_angles_from_q(const double* q, double* angles) {
+int panda_push_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return PANDA_PUSH_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_PUSH_NJOINTS; ++i) angles[i] = 0;

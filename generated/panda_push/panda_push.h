@@ -23,11 +23,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_push_dynamics_eval     <= 72 bytes
- *   panda_push_contact_eval      <= 56 bytes
- *   panda_push_unknown_env_control_eval <= 88 bytes
- *   panda_push_unknown_env_contact_eval <= 88 bytes
- *   panda_push_special_basis_eval <= 40 bytes
+ *   panda_push_dynamics_eval                 <= 72 bytes
+ *   panda_push_contact_eval                  <= 56 bytes
+ *   panda_push_unknown_env_control_eval      <= 88 bytes
+ *   panda_push_unknown_env_contact_eval      <= 88 bytes
+ *   panda_push_special_basis_eval            <= 40 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see PANDA_PUSH_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -60,6 +60,14 @@ extern "C" {
 #define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define PANDA_PUSH_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define PANDA_PUSH_NAME "panda_push"
+#define PANDA_PUSH_DYNAMICS_AVAILABLE 1  /* panda_push_dynamics_eval */
+#define PANDA_PUSH_CONTACT_AVAILABLE 1  /* panda_push_contact_eval */
+#define PANDA_PUSH_UNKNOWN_ENV_CONTROL_AVAILABLE 1  /* panda_push_unknown_env_control_eval */
+#define PANDA_PUSH_UNKNOWN_ENV_CONTACT_AVAILABLE 1  /* panda_push_unknown_env_contact_eval */
+#define PANDA_PUSH_SPECIAL_BASIS_AVAILABLE 1  /* panda_push_special_basis_eval */
+
 /* ---- Sizes ---- */
 #define PANDA_PUSH_NQ 7  /* configuration entries (Pinocchio layout) */
 #define PANDA_PUSH_NV 7  /* velocity entries = actuated joints' degrees of freedom */
@@ -75,19 +83,21 @@ typedef struct {
   int kind;           /* PANDA_PUSH_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } panda_push_joint_info;
 extern const panda_push_joint_info panda_push_joints[PANDA_PUSH_NJOINTS];
 
 /* q[PANDA_PUSH_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns PANDA_PUSH_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int panda_push_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int panda_push_angles_from_q(const double* q, double* angles);
+int panda_push_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int panda_push_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_push_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -126,16 +136,16 @@ int panda_push_angles_from_q(const double* q, double* angles);
 #define PANDA_PUSH_DYNAMICS_OUT_J_COLS 7
 #define PANDA_PUSH_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
+  casadi_real q[PANDA_PUSH_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_PUSH_DYNAMICS_IN_Q_DOT_LEN];
 } panda_push_dynamics_in;
 typedef struct {
-  casadi_real M[49];
-  casadi_real h[7];
-  casadi_real g[7];
-  casadi_real oMf[16];
-  casadi_real J[42];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[PANDA_PUSH_DYNAMICS_OUT_M_LEN];
+  casadi_real h[PANDA_PUSH_DYNAMICS_OUT_H_LEN];
+  casadi_real g[PANDA_PUSH_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[PANDA_PUSH_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[PANDA_PUSH_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[PANDA_PUSH_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_push_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -181,15 +191,15 @@ size_t panda_push_dynamics_sizeof(int which);
 #define PANDA_PUSH_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define PANDA_PUSH_CONTACT_OUT_THETA_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real v_e[6];
+  casadi_real q[PANDA_PUSH_CONTACT_IN_Q_LEN];
+  casadi_real q_dot[PANDA_PUSH_CONTACT_IN_Q_DOT_LEN];
+  casadi_real v_e[PANDA_PUSH_CONTACT_IN_V_E_LEN];
 } panda_push_contact_in;
 typedef struct {
-  casadi_real N[6];
-  casadi_real T[30];
-  casadi_real T_dot_beta[6];
-  casadi_real theta[6];
+  casadi_real N[PANDA_PUSH_CONTACT_OUT_N_LEN];
+  casadi_real T[PANDA_PUSH_CONTACT_OUT_T_LEN];
+  casadi_real T_dot_beta[PANDA_PUSH_CONTACT_OUT_T_DOT_BETA_LEN];
+  casadi_real theta[PANDA_PUSH_CONTACT_OUT_THETA_LEN];
 } panda_push_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -264,23 +274,23 @@ size_t panda_push_contact_sizeof(int which);
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_22_R_LEN 1
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real S1[30];
-  casadi_real T2[6];
-  casadi_real u_m[5];
-  casadi_real u_f[1];
-  casadi_real tau_0[7];
+  casadi_real q[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_DOT_LEN];
+  casadi_real S1[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_S1_LEN];
+  casadi_real T2[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_T2_LEN];
+  casadi_real u_m[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_U_M_LEN];
+  casadi_real u_f[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_U_F_LEN];
+  casadi_real tau_0[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_TAU_0_LEN];
 } panda_push_unknown_env_control_in;
 typedef struct {
-  casadi_real tau[7];
-  casadi_real f_r[6];
-  casadi_real Phi_r[36];
-  casadi_real b_r[6];
-  casadi_real T1[30];
-  casadi_real S2[6];
-  casadi_real Phi_22_r[1];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_LEN];
+  casadi_real f_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_F_R_LEN];
+  casadi_real Phi_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_R_LEN];
+  casadi_real b_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_B_R_LEN];
+  casadi_real T1[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_T1_LEN];
+  casadi_real S2[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_S2_LEN];
+  casadi_real Phi_22_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_22_R_LEN];
+  casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PIVOT_RATIO_LEN];
 } panda_push_unknown_env_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[7];
@@ -354,22 +364,22 @@ size_t panda_push_unknown_env_control_sizeof(int which);
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real S1[30];
-  casadi_real T2[6];
-  casadi_real Phi_r[36];
-  casadi_real b_r[6];
-  casadi_real f_r[6];
-  casadi_real Phi_e[36];
-  casadi_real b_e[6];
-  casadi_real b_c[6];
+  casadi_real S1[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_S1_LEN];
+  casadi_real T2[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_T2_LEN];
+  casadi_real Phi_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_PHI_R_LEN];
+  casadi_real b_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_B_R_LEN];
+  casadi_real f_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_F_R_LEN];
+  casadi_real Phi_e[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_PHI_E_LEN];
+  casadi_real b_e[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_B_E_LEN];
+  casadi_real b_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_B_C_LEN];
 } panda_push_unknown_env_contact_in;
 typedef struct {
-  casadi_real a1_r[5];
-  casadi_real a2_r[1];
-  casadi_real f2_c[1];
-  casadi_real a_r[6];
-  casadi_real f_c[6];
-  casadi_real pivot_ratio[1];
+  casadi_real a1_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A1_R_LEN];
+  casadi_real a2_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A2_R_LEN];
+  casadi_real f2_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F2_C_LEN];
+  casadi_real a_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A_R_LEN];
+  casadi_real f_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN];
+  casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN];
 } panda_push_unknown_env_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[8];
@@ -418,14 +428,14 @@ size_t panda_push_unknown_env_contact_sizeof(int which);
 #define PANDA_PUSH_SPECIAL_BASIS_OUT_S2_LEN 6
 #define PANDA_PUSH_SPECIAL_BASIS_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real S1[30];
-  casadi_real T2[6];
-  casadi_real Phi_r[36];
+  casadi_real S1[PANDA_PUSH_SPECIAL_BASIS_IN_S1_LEN];
+  casadi_real T2[PANDA_PUSH_SPECIAL_BASIS_IN_T2_LEN];
+  casadi_real Phi_r[PANDA_PUSH_SPECIAL_BASIS_IN_PHI_R_LEN];
 } panda_push_special_basis_in;
 typedef struct {
-  casadi_real T1[30];
-  casadi_real S2[6];
-  casadi_real pivot_ratio[1];
+  casadi_real T1[PANDA_PUSH_SPECIAL_BASIS_OUT_T1_LEN];
+  casadi_real S2[PANDA_PUSH_SPECIAL_BASIS_OUT_S2_LEN];
+  casadi_real pivot_ratio[PANDA_PUSH_SPECIAL_BASIS_OUT_PIVOT_RATIO_LEN];
 } panda_push_special_basis_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];

@@ -19279,7 +19279,7 @@ const panda_rod_joint_info panda_rod_joints[PANDA_ROD_NJOINTS] = {
   {"panda_joint7", PANDA_ROD_JOINT_REVOLUTE, 6, 6, -2.8973, 2.8973, 2.61, 12.0}
 };
 
-int panda_rod_q_from_angles(const double* angles, double* q) {
+int panda_rod_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return PANDA_ROD_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_ROD_NQ; ++i) q[i] = 0;
@@ -19297,7 +19297,7 @@ int panda_rod_q_from_angles(const double* angles, double* q) {
   return PANDA_ROD_STATUS_OK;
 }
 
-int panda_rod_angles_from_q(const double* q, double* angles) {
+int panda_rod_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return PANDA_ROD_STATUS_NULL_POINTER;
   for (i = 0; i < PANDA_ROD_NJOINTS; ++i) angles[i] = 0;

@@ -23,14 +23,14 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rod_dynamics_eval      <= 72 bytes
- *   panda_rod_contact_eval       <= 56 bytes
- *   panda_rod_contact_dynamics_eval <= 88 bytes
- *   panda_rod_decoupled_control_eval <= 120 bytes
- *   panda_rod_force_loop_eval    <= 104 bytes
- *   panda_rod_projections_eval   <= 56 bytes
- *   panda_rod_projections_general_eval <= 40 bytes
- *   panda_rod_complement_eval    <= 24 bytes
+ *   panda_rod_dynamics_eval                  <= 72 bytes
+ *   panda_rod_contact_eval                   <= 56 bytes
+ *   panda_rod_contact_dynamics_eval          <= 88 bytes
+ *   panda_rod_decoupled_control_eval         <= 120 bytes
+ *   panda_rod_force_loop_eval                <= 104 bytes
+ *   panda_rod_projections_eval               <= 56 bytes
+ *   panda_rod_projections_general_eval       <= 40 bytes
+ *   panda_rod_complement_eval                <= 24 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see PANDA_ROD_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -63,6 +63,17 @@ extern "C" {
 #define PANDA_ROD_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define PANDA_ROD_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define PANDA_ROD_NAME "panda_rod"
+#define PANDA_ROD_DYNAMICS_AVAILABLE 1  /* panda_rod_dynamics_eval */
+#define PANDA_ROD_CONTACT_AVAILABLE 1  /* panda_rod_contact_eval */
+#define PANDA_ROD_CONTACT_DYNAMICS_AVAILABLE 1  /* panda_rod_contact_dynamics_eval */
+#define PANDA_ROD_DECOUPLED_CONTROL_AVAILABLE 1  /* panda_rod_decoupled_control_eval */
+#define PANDA_ROD_FORCE_LOOP_AVAILABLE 1  /* panda_rod_force_loop_eval */
+#define PANDA_ROD_PROJECTIONS_AVAILABLE 1  /* panda_rod_projections_eval */
+#define PANDA_ROD_PROJECTIONS_GENERAL_AVAILABLE 1  /* panda_rod_projections_general_eval */
+#define PANDA_ROD_COMPLEMENT_AVAILABLE 1  /* panda_rod_complement_eval */
+
 /* ---- Sizes ---- */
 #define PANDA_ROD_NQ 7  /* configuration entries (Pinocchio layout) */
 #define PANDA_ROD_NV 7  /* velocity entries = actuated joints' degrees of freedom */
@@ -78,19 +89,21 @@ typedef struct {
   int kind;           /* PANDA_ROD_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } panda_rod_joint_info;
 extern const panda_rod_joint_info panda_rod_joints[PANDA_ROD_NJOINTS];
 
 /* q[PANDA_ROD_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns PANDA_ROD_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int panda_rod_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int panda_rod_angles_from_q(const double* q, double* angles);
+int panda_rod_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int panda_rod_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rod_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -129,16 +142,16 @@ int panda_rod_angles_from_q(const double* q, double* angles);
 #define PANDA_ROD_DYNAMICS_OUT_J_COLS 7
 #define PANDA_ROD_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
+  casadi_real q[PANDA_ROD_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_ROD_DYNAMICS_IN_Q_DOT_LEN];
 } panda_rod_dynamics_in;
 typedef struct {
-  casadi_real M[49];
-  casadi_real h[7];
-  casadi_real g[7];
-  casadi_real oMf[16];
-  casadi_real J[42];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[PANDA_ROD_DYNAMICS_OUT_M_LEN];
+  casadi_real h[PANDA_ROD_DYNAMICS_OUT_H_LEN];
+  casadi_real g[PANDA_ROD_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[PANDA_ROD_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[PANDA_ROD_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[PANDA_ROD_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_rod_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -186,15 +199,15 @@ size_t panda_rod_dynamics_sizeof(int which);
 #define PANDA_ROD_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define PANDA_ROD_CONTACT_OUT_THETA_LEN 6
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real v_e[6];
+  casadi_real q[PANDA_ROD_CONTACT_IN_Q_LEN];
+  casadi_real q_dot[PANDA_ROD_CONTACT_IN_Q_DOT_LEN];
+  casadi_real v_e[PANDA_ROD_CONTACT_IN_V_E_LEN];
 } panda_rod_contact_in;
 typedef struct {
-  casadi_real N[12];
-  casadi_real T[24];
-  casadi_real T_dot_beta[6];
-  casadi_real theta[6];
+  casadi_real N[PANDA_ROD_CONTACT_OUT_N_LEN];
+  casadi_real T[PANDA_ROD_CONTACT_OUT_T_LEN];
+  casadi_real T_dot_beta[PANDA_ROD_CONTACT_OUT_T_DOT_BETA_LEN];
+  casadi_real theta[PANDA_ROD_CONTACT_OUT_THETA_LEN];
 } panda_rod_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -280,25 +293,25 @@ size_t panda_rod_contact_sizeof(int which);
 #define PANDA_ROD_CONTACT_DYNAMICS_OUT_F_C_LEN 6
 #define PANDA_ROD_CONTACT_DYNAMICS_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real f[6];
-  casadi_real N[12];
-  casadi_real T[24];
-  casadi_real T_dot_beta[6];
-  casadi_real Phi_e[36];
-  casadi_real b_e[6];
+  casadi_real q[PANDA_ROD_CONTACT_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[PANDA_ROD_CONTACT_DYNAMICS_IN_Q_DOT_LEN];
+  casadi_real f[PANDA_ROD_CONTACT_DYNAMICS_IN_F_LEN];
+  casadi_real N[PANDA_ROD_CONTACT_DYNAMICS_IN_N_LEN];
+  casadi_real T[PANDA_ROD_CONTACT_DYNAMICS_IN_T_LEN];
+  casadi_real T_dot_beta[PANDA_ROD_CONTACT_DYNAMICS_IN_T_DOT_BETA_LEN];
+  casadi_real Phi_e[PANDA_ROD_CONTACT_DYNAMICS_IN_PHI_E_LEN];
+  casadi_real b_e[PANDA_ROD_CONTACT_DYNAMICS_IN_B_E_LEN];
 } panda_rod_contact_dynamics_in;
 typedef struct {
-  casadi_real Lambda_0[36];
-  casadi_real mu_p[6];
-  casadi_real Lambda_rel[36];
-  casadi_real f_prime[6];
-  casadi_real beta_dot[4];
-  casadi_real alpha[2];
-  casadi_real theta_dot_prime[6];
-  casadi_real f_c[6];
-  casadi_real pivot_ratio[1];
+  casadi_real Lambda_0[PANDA_ROD_CONTACT_DYNAMICS_OUT_LAMBDA_0_LEN];
+  casadi_real mu_p[PANDA_ROD_CONTACT_DYNAMICS_OUT_MU_P_LEN];
+  casadi_real Lambda_rel[PANDA_ROD_CONTACT_DYNAMICS_OUT_LAMBDA_REL_LEN];
+  casadi_real f_prime[PANDA_ROD_CONTACT_DYNAMICS_OUT_F_PRIME_LEN];
+  casadi_real beta_dot[PANDA_ROD_CONTACT_DYNAMICS_OUT_BETA_DOT_LEN];
+  casadi_real alpha[PANDA_ROD_CONTACT_DYNAMICS_OUT_ALPHA_LEN];
+  casadi_real theta_dot_prime[PANDA_ROD_CONTACT_DYNAMICS_OUT_THETA_DOT_PRIME_LEN];
+  casadi_real f_c[PANDA_ROD_CONTACT_DYNAMICS_OUT_F_C_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_CONTACT_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } panda_rod_contact_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[8];
@@ -386,25 +399,25 @@ size_t panda_rod_contact_dynamics_sizeof(int which);
 #define PANDA_ROD_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define PANDA_ROD_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[7];
-  casadi_real q_dot[7];
-  casadi_real N[12];
-  casadi_real T[24];
-  casadi_real T_dot_beta[6];
-  casadi_real Phi_e[36];
-  casadi_real b_e[6];
-  casadi_real A[36];
-  casadi_real B[36];
-  casadi_real theta_dot_prime_u[6];
-  casadi_real f_c_u[6];
-  casadi_real tau_0[7];
+  casadi_real q[PANDA_ROD_DECOUPLED_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[PANDA_ROD_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
+  casadi_real N[PANDA_ROD_DECOUPLED_CONTROL_IN_N_LEN];
+  casadi_real T[PANDA_ROD_DECOUPLED_CONTROL_IN_T_LEN];
+  casadi_real T_dot_beta[PANDA_ROD_DECOUPLED_CONTROL_IN_T_DOT_BETA_LEN];
+  casadi_real Phi_e[PANDA_ROD_DECOUPLED_CONTROL_IN_PHI_E_LEN];
+  casadi_real b_e[PANDA_ROD_DECOUPLED_CONTROL_IN_B_E_LEN];
+  casadi_real A[PANDA_ROD_DECOUPLED_CONTROL_IN_A_LEN];
+  casadi_real B[PANDA_ROD_DECOUPLED_CONTROL_IN_B_LEN];
+  casadi_real theta_dot_prime_u[PANDA_ROD_DECOUPLED_CONTROL_IN_THETA_DOT_PRIME_U_LEN];
+  casadi_real f_c_u[PANDA_ROD_DECOUPLED_CONTROL_IN_F_C_U_LEN];
+  casadi_real tau_0[PANDA_ROD_DECOUPLED_CONTROL_IN_TAU_0_LEN];
 } panda_rod_decoupled_control_in;
 typedef struct {
-  casadi_real tau[7];
-  casadi_real f[6];
-  casadi_real theta_dot_prime_cmd[6];
-  casadi_real f_c_cmd[6];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[PANDA_ROD_DECOUPLED_CONTROL_OUT_TAU_LEN];
+  casadi_real f[PANDA_ROD_DECOUPLED_CONTROL_OUT_F_LEN];
+  casadi_real theta_dot_prime_cmd[PANDA_ROD_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
+  casadi_real f_c_cmd[PANDA_ROD_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
 } panda_rod_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[12];
@@ -479,23 +492,23 @@ size_t panda_rod_decoupled_control_sizeof(int which);
 #define PANDA_ROD_FORCE_LOOP_OUT_POWER_PROJECTED_LEN 1
 #define PANDA_ROD_FORCE_LOOP_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real f_meas[6];
-  casadi_real theta[6];
-  casadi_real N[12];
-  casadi_real Lambda_0o[36];
-  casadi_real alpha_d[2];
-  casadi_real z[2];
-  casadi_real k_p[2];
-  casadi_real k_i[2];
-  casadi_real dt[1];
+  casadi_real f_meas[PANDA_ROD_FORCE_LOOP_IN_F_MEAS_LEN];
+  casadi_real theta[PANDA_ROD_FORCE_LOOP_IN_THETA_LEN];
+  casadi_real N[PANDA_ROD_FORCE_LOOP_IN_N_LEN];
+  casadi_real Lambda_0o[PANDA_ROD_FORCE_LOOP_IN_LAMBDA_0O_LEN];
+  casadi_real alpha_d[PANDA_ROD_FORCE_LOOP_IN_ALPHA_D_LEN];
+  casadi_real z[PANDA_ROD_FORCE_LOOP_IN_Z_LEN];
+  casadi_real k_p[PANDA_ROD_FORCE_LOOP_IN_K_P_LEN];
+  casadi_real k_i[PANDA_ROD_FORCE_LOOP_IN_K_I_LEN];
+  casadi_real dt[PANDA_ROD_FORCE_LOOP_IN_DT_LEN];
 } panda_rod_force_loop_in;
 typedef struct {
-  casadi_real alpha_meas[2];
-  casadi_real f_c_u[6];
-  casadi_real z_next[2];
-  casadi_real power[1];
-  casadi_real power_projected[1];
-  casadi_real pivot_ratio[1];
+  casadi_real alpha_meas[PANDA_ROD_FORCE_LOOP_OUT_ALPHA_MEAS_LEN];
+  casadi_real f_c_u[PANDA_ROD_FORCE_LOOP_OUT_F_C_U_LEN];
+  casadi_real z_next[PANDA_ROD_FORCE_LOOP_OUT_Z_NEXT_LEN];
+  casadi_real power[PANDA_ROD_FORCE_LOOP_OUT_POWER_LEN];
+  casadi_real power_projected[PANDA_ROD_FORCE_LOOP_OUT_POWER_PROJECTED_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_FORCE_LOOP_OUT_PIVOT_RATIO_LEN];
 } panda_rod_force_loop_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[9];
@@ -564,17 +577,17 @@ size_t panda_rod_force_loop_sizeof(int which);
 #define PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_BAR_COLS 6
 #define PANDA_ROD_PROJECTIONS_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real N[12];
-  casadi_real T[24];
-  casadi_real A[36];
-  casadi_real B[36];
+  casadi_real N[PANDA_ROD_PROJECTIONS_IN_N_LEN];
+  casadi_real T[PANDA_ROD_PROJECTIONS_IN_T_LEN];
+  casadi_real A[PANDA_ROD_PROJECTIONS_IN_A_LEN];
+  casadi_real B[PANDA_ROD_PROJECTIONS_IN_B_LEN];
 } panda_rod_projections_in;
 typedef struct {
-  casadi_real Omega_f[36];
-  casadi_real Omega_f_bar[36];
-  casadi_real Omega_m[36];
-  casadi_real Omega_m_bar[36];
-  casadi_real pivot_ratio[1];
+  casadi_real Omega_f[PANDA_ROD_PROJECTIONS_OUT_OMEGA_F_LEN];
+  casadi_real Omega_f_bar[PANDA_ROD_PROJECTIONS_OUT_OMEGA_F_BAR_LEN];
+  casadi_real Omega_m[PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_LEN];
+  casadi_real Omega_m_bar[PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_BAR_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_PROJECTIONS_OUT_PIVOT_RATIO_LEN];
 } panda_rod_projections_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[4];
@@ -627,14 +640,14 @@ size_t panda_rod_projections_sizeof(int which);
 #define PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_ROWS 6
 #define PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_COLS 6
 typedef struct {
-  casadi_real N[12];
-  casadi_real T[24];
-  casadi_real N_prime[24];
-  casadi_real T_prime[12];
+  casadi_real N[PANDA_ROD_PROJECTIONS_GENERAL_IN_N_LEN];
+  casadi_real T[PANDA_ROD_PROJECTIONS_GENERAL_IN_T_LEN];
+  casadi_real N_prime[PANDA_ROD_PROJECTIONS_GENERAL_IN_N_PRIME_LEN];
+  casadi_real T_prime[PANDA_ROD_PROJECTIONS_GENERAL_IN_T_PRIME_LEN];
 } panda_rod_projections_general_in;
 typedef struct {
-  casadi_real Omega_f_bar_general[36];
-  casadi_real Omega_m_bar_general[36];
+  casadi_real Omega_f_bar_general[PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_F_BAR_GENERAL_LEN];
+  casadi_real Omega_m_bar_general[PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_LEN];
 } panda_rod_projections_general_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[4];
@@ -667,10 +680,10 @@ size_t panda_rod_projections_general_sizeof(int which);
 #define PANDA_ROD_COMPLEMENT_OUT_T_ROWS 6
 #define PANDA_ROD_COMPLEMENT_OUT_T_COLS 4
 typedef struct {
-  casadi_real N[12];
+  casadi_real N[PANDA_ROD_COMPLEMENT_IN_N_LEN];
 } panda_rod_complement_in;
 typedef struct {
-  casadi_real T[24];
+  casadi_real T[PANDA_ROD_COMPLEMENT_OUT_T_LEN];
 } panda_rod_complement_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[1];

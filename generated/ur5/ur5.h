@@ -23,11 +23,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_dynamics_eval            <= 72 bytes
- *   ur5_inverse_dynamics_eval    <= 24 bytes
- *   ur5_coriolis_eval            <= 40 bytes
- *   ur5_euler_pose_eval          <= 40 bytes
- *   ur5_regressor_eval           <= 24 bytes
+ *   ur5_dynamics_eval                        <= 72 bytes
+ *   ur5_inverse_dynamics_eval                <= 24 bytes
+ *   ur5_coriolis_eval                        <= 40 bytes
+ *   ur5_euler_pose_eval                      <= 40 bytes
+ *   ur5_regressor_eval                       <= 24 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see UR5_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -60,6 +60,14 @@ extern "C" {
 #define UR5_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define UR5_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define UR5_NAME "ur5"
+#define UR5_DYNAMICS_AVAILABLE 1  /* ur5_dynamics_eval */
+#define UR5_INVERSE_DYNAMICS_AVAILABLE 1  /* ur5_inverse_dynamics_eval */
+#define UR5_CORIOLIS_AVAILABLE 1  /* ur5_coriolis_eval */
+#define UR5_EULER_POSE_AVAILABLE 1  /* ur5_euler_pose_eval */
+#define UR5_REGRESSOR_AVAILABLE 1  /* ur5_regressor_eval */
+
 /* ---- Sizes ---- */
 #define UR5_NQ 6  /* configuration entries (Pinocchio layout) */
 #define UR5_NV 6  /* velocity entries = actuated joints' degrees of freedom */
@@ -74,19 +82,21 @@ typedef struct {
   int kind;           /* UR5_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } ur5_joint_info;
 extern const ur5_joint_info ur5_joints[UR5_NJOINTS];
 
 /* q[UR5_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns UR5_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int ur5_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int ur5_angles_from_q(const double* q, double* angles);
+int ur5_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int ur5_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -125,16 +135,16 @@ int ur5_angles_from_q(const double* q, double* angles);
 #define UR5_DYNAMICS_OUT_J_COLS 6
 #define UR5_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
+  casadi_real q[UR5_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[UR5_DYNAMICS_IN_Q_DOT_LEN];
 } ur5_dynamics_in;
 typedef struct {
-  casadi_real M[36];
-  casadi_real h[6];
-  casadi_real g[6];
-  casadi_real oMf[16];
-  casadi_real J[36];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[UR5_DYNAMICS_OUT_M_LEN];
+  casadi_real h[UR5_DYNAMICS_OUT_H_LEN];
+  casadi_real g[UR5_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[UR5_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[UR5_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[UR5_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -169,12 +179,12 @@ size_t ur5_dynamics_sizeof(int which);
 #define UR5_INVERSE_DYNAMICS_IN_Q_DDOT_LEN 6
 #define UR5_INVERSE_DYNAMICS_OUT_TAU_LEN 6
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
-  casadi_real q_ddot[6];
+  casadi_real q[UR5_INVERSE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[UR5_INVERSE_DYNAMICS_IN_Q_DOT_LEN];
+  casadi_real q_ddot[UR5_INVERSE_DYNAMICS_IN_Q_DDOT_LEN];
 } ur5_inverse_dynamics_in;
 typedef struct {
-  casadi_real tau[6];
+  casadi_real tau[UR5_INVERSE_DYNAMICS_OUT_TAU_LEN];
 } ur5_inverse_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -213,12 +223,12 @@ size_t ur5_inverse_dynamics_sizeof(int which);
 #define UR5_CORIOLIS_OUT_M_DOT_ROWS 6
 #define UR5_CORIOLIS_OUT_M_DOT_COLS 6
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
+  casadi_real q[UR5_CORIOLIS_IN_Q_LEN];
+  casadi_real q_dot[UR5_CORIOLIS_IN_Q_DOT_LEN];
 } ur5_coriolis_in;
 typedef struct {
-  casadi_real C[36];
-  casadi_real M_dot[36];
+  casadi_real C[UR5_CORIOLIS_OUT_C_LEN];
+  casadi_real M_dot[UR5_CORIOLIS_OUT_M_DOT_LEN];
 } ur5_coriolis_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -257,12 +267,12 @@ size_t ur5_coriolis_sizeof(int which);
 #define UR5_EULER_POSE_OUT_J_A_ROWS 6
 #define UR5_EULER_POSE_OUT_J_A_COLS 6
 typedef struct {
-  casadi_real q[6];
+  casadi_real q[UR5_EULER_POSE_IN_Q_LEN];
 } ur5_euler_pose_in;
 typedef struct {
-  casadi_real X[6];
-  casadi_real P[36];
-  casadi_real J_A[36];
+  casadi_real X[UR5_EULER_POSE_OUT_X_LEN];
+  casadi_real P[UR5_EULER_POSE_OUT_P_LEN];
+  casadi_real J_A[UR5_EULER_POSE_OUT_J_A_LEN];
 } ur5_euler_pose_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[1];
@@ -299,12 +309,12 @@ size_t ur5_euler_pose_sizeof(int which);
 #define UR5_REGRESSOR_OUT_Y_ROWS 6
 #define UR5_REGRESSOR_OUT_Y_COLS 60
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
-  casadi_real q_ddot[6];
+  casadi_real q[UR5_REGRESSOR_IN_Q_LEN];
+  casadi_real q_dot[UR5_REGRESSOR_IN_Q_DOT_LEN];
+  casadi_real q_ddot[UR5_REGRESSOR_IN_Q_DDOT_LEN];
 } ur5_regressor_in;
 typedef struct {
-  casadi_real Y[360];
+  casadi_real Y[UR5_REGRESSOR_OUT_Y_LEN];
 } ur5_regressor_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];

@@ -6030,7 +6030,7 @@ const ur5_cone_groove_joint_info ur5_cone_groove_joints[UR5_CONE_GROOVE_NJOINTS]
   {"wrist_3_joint", UR5_CONE_GROOVE_JOINT_REVOLUTE, 5, 5, -6.28318530718, 6.28318530718, 3.2, 28.0}
 };
 
-int ur5_cone_groove_q_from_angles(const double* angles, double* q) {
+int ur5_cone_groove_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   for (i = 0; i < UR5_CONE_GROOVE_NQ; ++i) q[i] = 0;
@@ -6048,7 +6048,7 @@ int ur5_cone_groove_q_from_angles(const double* angles, double* q) {
   return UR5_CONE_GROOVE_STATUS_OK;
 }
 
-int ur5_cone_groove_angles_from_q(const double* q, double* angles) {
+int ur5_cone_groove_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   for (i = 0; i < UR5_CONE_GROOVE_NJOINTS; ++i) angles[i] = 0;

@@ -23,9 +23,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_cone_groove_dynamics_eval <= 72 bytes
- *   ur5_cone_groove_contact_eval <= 56 bytes
- *   ur5_cone_groove_decoupled_control_eval <= 120 bytes
+ *   ur5_cone_groove_dynamics_eval            <= 72 bytes
+ *   ur5_cone_groove_contact_eval             <= 56 bytes
+ *   ur5_cone_groove_decoupled_control_eval   <= 120 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see UR5_CONE_GROOVE_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -58,6 +58,12 @@ extern "C" {
 #define UR5_CONE_GROOVE_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define UR5_CONE_GROOVE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define UR5_CONE_GROOVE_NAME "ur5_cone_groove"
+#define UR5_CONE_GROOVE_DYNAMICS_AVAILABLE 1  /* ur5_cone_groove_dynamics_eval */
+#define UR5_CONE_GROOVE_CONTACT_AVAILABLE 1  /* ur5_cone_groove_contact_eval */
+#define UR5_CONE_GROOVE_DECOUPLED_CONTROL_AVAILABLE 1  /* ur5_cone_groove_decoupled_control_eval */
+
 /* ---- Sizes ---- */
 #define UR5_CONE_GROOVE_NQ 6  /* configuration entries (Pinocchio layout) */
 #define UR5_CONE_GROOVE_NV 6  /* velocity entries = actuated joints' degrees of freedom */
@@ -73,19 +79,21 @@ typedef struct {
   int kind;           /* UR5_CONE_GROOVE_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } ur5_cone_groove_joint_info;
 extern const ur5_cone_groove_joint_info ur5_cone_groove_joints[UR5_CONE_GROOVE_NJOINTS];
 
 /* q[UR5_CONE_GROOVE_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns UR5_CONE_GROOVE_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int ur5_cone_groove_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int ur5_cone_groove_angles_from_q(const double* q, double* angles);
+int ur5_cone_groove_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int ur5_cone_groove_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_cone_groove_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -124,16 +132,16 @@ int ur5_cone_groove_angles_from_q(const double* q, double* angles);
 #define UR5_CONE_GROOVE_DYNAMICS_OUT_J_COLS 6
 #define UR5_CONE_GROOVE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
+  casadi_real q[UR5_CONE_GROOVE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[UR5_CONE_GROOVE_DYNAMICS_IN_Q_DOT_LEN];
 } ur5_cone_groove_dynamics_in;
 typedef struct {
-  casadi_real M[36];
-  casadi_real h[6];
-  casadi_real g[6];
-  casadi_real oMf[16];
-  casadi_real J[36];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[UR5_CONE_GROOVE_DYNAMICS_OUT_M_LEN];
+  casadi_real h[UR5_CONE_GROOVE_DYNAMICS_OUT_H_LEN];
+  casadi_real g[UR5_CONE_GROOVE_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[UR5_CONE_GROOVE_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[UR5_CONE_GROOVE_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[UR5_CONE_GROOVE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_cone_groove_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -181,15 +189,15 @@ size_t ur5_cone_groove_dynamics_sizeof(int which);
 #define UR5_CONE_GROOVE_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define UR5_CONE_GROOVE_CONTACT_OUT_THETA_LEN 6
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
-  casadi_real v_e[6];
+  casadi_real q[UR5_CONE_GROOVE_CONTACT_IN_Q_LEN];
+  casadi_real q_dot[UR5_CONE_GROOVE_CONTACT_IN_Q_DOT_LEN];
+  casadi_real v_e[UR5_CONE_GROOVE_CONTACT_IN_V_E_LEN];
 } ur5_cone_groove_contact_in;
 typedef struct {
-  casadi_real N[24];
-  casadi_real T[12];
-  casadi_real T_dot_beta[6];
-  casadi_real theta[6];
+  casadi_real N[UR5_CONE_GROOVE_CONTACT_OUT_N_LEN];
+  casadi_real T[UR5_CONE_GROOVE_CONTACT_OUT_T_LEN];
+  casadi_real T_dot_beta[UR5_CONE_GROOVE_CONTACT_OUT_T_DOT_BETA_LEN];
+  casadi_real theta[UR5_CONE_GROOVE_CONTACT_OUT_THETA_LEN];
 } ur5_cone_groove_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
@@ -277,25 +285,25 @@ size_t ur5_cone_groove_contact_sizeof(int which);
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
-  casadi_real N[24];
-  casadi_real T[12];
-  casadi_real T_dot_beta[6];
-  casadi_real Phi_e[36];
-  casadi_real b_e[6];
-  casadi_real A[36];
-  casadi_real B[36];
-  casadi_real theta_dot_prime_u[6];
-  casadi_real f_c_u[6];
-  casadi_real tau_0[6];
+  casadi_real q[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
+  casadi_real N[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_N_LEN];
+  casadi_real T[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_T_LEN];
+  casadi_real T_dot_beta[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_T_DOT_BETA_LEN];
+  casadi_real Phi_e[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_PHI_E_LEN];
+  casadi_real b_e[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_B_E_LEN];
+  casadi_real A[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_A_LEN];
+  casadi_real B[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_B_LEN];
+  casadi_real theta_dot_prime_u[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_THETA_DOT_PRIME_U_LEN];
+  casadi_real f_c_u[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_F_C_U_LEN];
+  casadi_real tau_0[UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_TAU_0_LEN];
 } ur5_cone_groove_decoupled_control_in;
 typedef struct {
-  casadi_real tau[6];
-  casadi_real f[6];
-  casadi_real theta_dot_prime_cmd[6];
-  casadi_real f_c_cmd[6];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_LEN];
+  casadi_real f[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_LEN];
+  casadi_real theta_dot_prime_cmd[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
+  casadi_real f_c_cmd[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
+  casadi_real pivot_ratio[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_cone_groove_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[12];

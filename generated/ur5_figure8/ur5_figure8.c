@@ -8666,7 +8666,7 @@ const ur5_figure8_joint_info ur5_figure8_joints[UR5_FIGURE8_NJOINTS] = {
   {"wrist_3_joint", UR5_FIGURE8_JOINT_REVOLUTE, 5, 5, -6.28318530718, 6.28318530718, 3.2, 28.0}
 };
 
-int ur5_figure8_q_from_angles(const double* angles, double* q) {
+int ur5_figure8_q_from_angles(const casadi_real* angles, casadi_real* q) {
   int i;
   if (!q) return UR5_FIGURE8_STATUS_NULL_POINTER;
   for (i = 0; i < UR5_FIGURE8_NQ; ++i) q[i] = 0;
@@ -8684,7 +8684,7 @@ int ur5_figure8_q_from_angles(const double* angles, double* q) {
   return UR5_FIGURE8_STATUS_OK;
 }
 
-int ur5_figure8_angles_from_q(const double* q, double* angles) {
+int ur5_figure8_angles_from_q(const casadi_real* q, casadi_real* angles) {
   int i;
   if (!angles) return UR5_FIGURE8_STATUS_NULL_POINTER;
   for (i = 0; i < UR5_FIGURE8_NJOINTS; ++i) angles[i] = 0;

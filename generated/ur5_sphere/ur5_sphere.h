@@ -23,11 +23,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_sphere_dynamics_eval     <= 72 bytes
- *   ur5_sphere_surface_eval      <= 56 bytes
- *   ur5_sphere_surface_coordinates_eval <= 40 bytes
- *   ur5_sphere_surface_dynamics_eval <= 40 bytes
- *   ur5_sphere_cole_control_eval <= 56 bytes
+ *   ur5_sphere_dynamics_eval                 <= 72 bytes
+ *   ur5_sphere_surface_eval                  <= 56 bytes
+ *   ur5_sphere_surface_coordinates_eval      <= 40 bytes
+ *   ur5_sphere_surface_dynamics_eval         <= 40 bytes
+ *   ur5_sphere_cole_control_eval             <= 56 bytes
  *
  * Status codes (negative: refused, every output zero; positive: usable but degraded):
  * see UR5_SPHERE_STATUS_* below. The CasADi entry points behind these functions are declared
@@ -60,6 +60,14 @@ extern "C" {
 #define UR5_SPHERE_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
 #define UR5_SPHERE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
+/* ---- What this folder holds ---- */
+#define UR5_SPHERE_NAME "ur5_sphere"
+#define UR5_SPHERE_DYNAMICS_AVAILABLE 1  /* ur5_sphere_dynamics_eval */
+#define UR5_SPHERE_SURFACE_AVAILABLE 1  /* ur5_sphere_surface_eval */
+#define UR5_SPHERE_SURFACE_COORDINATES_AVAILABLE 1  /* ur5_sphere_surface_coordinates_eval */
+#define UR5_SPHERE_SURFACE_DYNAMICS_AVAILABLE 1  /* ur5_sphere_surface_dynamics_eval */
+#define UR5_SPHERE_COLE_CONTROL_AVAILABLE 1  /* ur5_sphere_cole_control_eval */
+
 /* ---- Sizes ---- */
 #define UR5_SPHERE_NQ 6  /* configuration entries (Pinocchio layout) */
 #define UR5_SPHERE_NV 6  /* velocity entries = actuated joints' degrees of freedom */
@@ -74,19 +82,21 @@ typedef struct {
   int kind;           /* UR5_SPHERE_JOINT_* */
   int idx_q;          /* first index in q */
   int idx_v;          /* index in v (q_dot, tau) */
-  double lower;       /* position limit, rad|m (-inf for none) */
-  double upper;       /* position limit, rad|m (+inf for none) */
-  double velocity;    /* velocity limit, rad/s|m/s (URDF) */
-  double effort;      /* effort limit, N m|N (URDF) */
+  double lower;       /* position limit, rad|m (-INFINITY: none in the URDF, or continuous) */
+  double upper;       /* position limit, rad|m (+INFINITY: none in the URDF, or continuous) */
+  double velocity;    /* velocity limit, rad/s|m/s (+INFINITY: none, or 0, in the URDF) */
+  double effort;      /* effort limit, N m|N (+INFINITY: none, or 0, in the URDF) */
 } ur5_sphere_joint_info;
 extern const ur5_sphere_joint_info ur5_sphere_joints[UR5_SPHERE_NJOINTS];
 
 /* q[UR5_SPHERE_NQ] from one angle (rad) or position (m) per joint, in table order; a continuous
    joint gets (cos, sin). Returns UR5_SPHERE_STATUS_OK, _NULL_POINTER or _NONFINITE_INPUT
    (q zeroed). */
-int ur5_sphere_q_from_angles(const double* angles, double* q);
-/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes. */
-int ur5_sphere_angles_from_q(const double* q, double* angles);
+int ur5_sphere_q_from_angles(const casadi_real* angles, casadi_real* q);
+/* The inverse: one angle per joint from q (atan2 for a continuous joint). Same status codes.
+   A (cos, sin) pair is not normalised or checked here: q should come from q_from_angles or
+   from the robot's encoders through it. */
+int ur5_sphere_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_sphere_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
  * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
@@ -125,16 +135,16 @@ int ur5_sphere_angles_from_q(const double* q, double* angles);
 #define UR5_SPHERE_DYNAMICS_OUT_J_COLS 6
 #define UR5_SPHERE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN 6
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
+  casadi_real q[UR5_SPHERE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[UR5_SPHERE_DYNAMICS_IN_Q_DOT_LEN];
 } ur5_sphere_dynamics_in;
 typedef struct {
-  casadi_real M[36];
-  casadi_real h[6];
-  casadi_real g[6];
-  casadi_real oMf[16];
-  casadi_real J[36];
-  casadi_real J_dot_q_dot[6];
+  casadi_real M[UR5_SPHERE_DYNAMICS_OUT_M_LEN];
+  casadi_real h[UR5_SPHERE_DYNAMICS_OUT_H_LEN];
+  casadi_real g[UR5_SPHERE_DYNAMICS_OUT_G_LEN];
+  casadi_real oMf[UR5_SPHERE_DYNAMICS_OUT_OMF_LEN];
+  casadi_real J[UR5_SPHERE_DYNAMICS_OUT_J_LEN];
+  casadi_real J_dot_q_dot[UR5_SPHERE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_sphere_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -179,14 +189,14 @@ size_t ur5_sphere_dynamics_sizeof(int which);
 #define UR5_SPHERE_SURFACE_OUT_B_ROWS 6
 #define UR5_SPHERE_SURFACE_OUT_B_COLS 3
 typedef struct {
-  casadi_real u[3];
-  casadi_real u_dot[3];
+  casadi_real u[UR5_SPHERE_SURFACE_IN_U_LEN];
+  casadi_real u_dot[UR5_SPHERE_SURFACE_IN_U_DOT_LEN];
 } ur5_sphere_surface_in;
 typedef struct {
-  casadi_real phi[6];
-  casadi_real J_r[18];
-  casadi_real J_r_dot_u_dot[6];
-  casadi_real B[18];
+  casadi_real phi[UR5_SPHERE_SURFACE_OUT_PHI_LEN];
+  casadi_real J_r[UR5_SPHERE_SURFACE_OUT_J_R_LEN];
+  casadi_real J_r_dot_u_dot[UR5_SPHERE_SURFACE_OUT_J_R_DOT_U_DOT_LEN];
+  casadi_real B[UR5_SPHERE_SURFACE_OUT_B_LEN];
 } ur5_sphere_surface_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -227,14 +237,14 @@ size_t ur5_sphere_surface_sizeof(int which);
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_X_LEN 6
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_RESIDUAL_LEN 1
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
+  casadi_real q[UR5_SPHERE_SURFACE_COORDINATES_IN_Q_LEN];
+  casadi_real q_dot[UR5_SPHERE_SURFACE_COORDINATES_IN_Q_DOT_LEN];
 } ur5_sphere_surface_coordinates_in;
 typedef struct {
-  casadi_real u[3];
-  casadi_real u_dot[3];
-  casadi_real X[6];
-  casadi_real residual[1];
+  casadi_real u[UR5_SPHERE_SURFACE_COORDINATES_OUT_U_LEN];
+  casadi_real u_dot[UR5_SPHERE_SURFACE_COORDINATES_OUT_U_DOT_LEN];
+  casadi_real X[UR5_SPHERE_SURFACE_COORDINATES_OUT_X_LEN];
+  casadi_real residual[UR5_SPHERE_SURFACE_COORDINATES_OUT_RESIDUAL_LEN];
 } ur5_sphere_surface_coordinates_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[2];
@@ -286,17 +296,17 @@ size_t ur5_sphere_surface_coordinates_sizeof(int which);
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_U_DDOT_LEN 3
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_LAMBDA_LEN 3
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
-  casadi_real u[3];
-  casadi_real u_dot[3];
-  casadi_real tau[6];
+  casadi_real q[UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_LEN];
+  casadi_real q_dot[UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_DOT_LEN];
+  casadi_real u[UR5_SPHERE_SURFACE_DYNAMICS_IN_U_LEN];
+  casadi_real u_dot[UR5_SPHERE_SURFACE_DYNAMICS_IN_U_DOT_LEN];
+  casadi_real tau[UR5_SPHERE_SURFACE_DYNAMICS_IN_TAU_LEN];
 } ur5_sphere_surface_dynamics_in;
 typedef struct {
-  casadi_real H[18];
-  casadi_real N_cal[6];
-  casadi_real u_ddot[3];
-  casadi_real lambda[3];
+  casadi_real H[UR5_SPHERE_SURFACE_DYNAMICS_OUT_H_LEN];
+  casadi_real N_cal[UR5_SPHERE_SURFACE_DYNAMICS_OUT_N_CAL_LEN];
+  casadi_real u_ddot[UR5_SPHERE_SURFACE_DYNAMICS_OUT_U_DDOT_LEN];
+  casadi_real lambda[UR5_SPHERE_SURFACE_DYNAMICS_OUT_LAMBDA_LEN];
 } ur5_sphere_surface_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[5];
@@ -387,29 +397,29 @@ size_t ur5_sphere_surface_dynamics_sizeof(int which);
 #define UR5_SPHERE_COLE_CONTROL_OUT_RESIDUAL_LEN 1
 #define UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
-  casadi_real q[6];
-  casadi_real q_dot[6];
-  casadi_real u_d[3];
-  casadi_real u_dot_d[3];
-  casadi_real u_ddot_d[3];
-  casadi_real lambda_d[3];
-  casadi_real f_meas[6];
-  casadi_real z[3];
-  casadi_real k_p[1];
-  casadi_real k_v[1];
-  casadi_real k_f[1];
-  casadi_real dt[1];
+  casadi_real q[UR5_SPHERE_COLE_CONTROL_IN_Q_LEN];
+  casadi_real q_dot[UR5_SPHERE_COLE_CONTROL_IN_Q_DOT_LEN];
+  casadi_real u_d[UR5_SPHERE_COLE_CONTROL_IN_U_D_LEN];
+  casadi_real u_dot_d[UR5_SPHERE_COLE_CONTROL_IN_U_DOT_D_LEN];
+  casadi_real u_ddot_d[UR5_SPHERE_COLE_CONTROL_IN_U_DDOT_D_LEN];
+  casadi_real lambda_d[UR5_SPHERE_COLE_CONTROL_IN_LAMBDA_D_LEN];
+  casadi_real f_meas[UR5_SPHERE_COLE_CONTROL_IN_F_MEAS_LEN];
+  casadi_real z[UR5_SPHERE_COLE_CONTROL_IN_Z_LEN];
+  casadi_real k_p[UR5_SPHERE_COLE_CONTROL_IN_K_P_LEN];
+  casadi_real k_v[UR5_SPHERE_COLE_CONTROL_IN_K_V_LEN];
+  casadi_real k_f[UR5_SPHERE_COLE_CONTROL_IN_K_F_LEN];
+  casadi_real dt[UR5_SPHERE_COLE_CONTROL_IN_DT_LEN];
 } ur5_sphere_cole_control_in;
 typedef struct {
-  casadi_real tau[6];
-  casadi_real u[3];
-  casadi_real u_dot[3];
-  casadi_real lambda[3];
-  casadi_real e_r[3];
-  casadi_real e_f[3];
-  casadi_real z_next[3];
-  casadi_real residual[1];
-  casadi_real pivot_ratio[1];
+  casadi_real tau[UR5_SPHERE_COLE_CONTROL_OUT_TAU_LEN];
+  casadi_real u[UR5_SPHERE_COLE_CONTROL_OUT_U_LEN];
+  casadi_real u_dot[UR5_SPHERE_COLE_CONTROL_OUT_U_DOT_LEN];
+  casadi_real lambda[UR5_SPHERE_COLE_CONTROL_OUT_LAMBDA_LEN];
+  casadi_real e_r[UR5_SPHERE_COLE_CONTROL_OUT_E_R_LEN];
+  casadi_real e_f[UR5_SPHERE_COLE_CONTROL_OUT_E_F_LEN];
+  casadi_real z_next[UR5_SPHERE_COLE_CONTROL_OUT_Z_NEXT_LEN];
+  casadi_real residual[UR5_SPHERE_COLE_CONTROL_OUT_RESIDUAL_LEN];
+  casadi_real pivot_ratio[UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_sphere_cole_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[12];
