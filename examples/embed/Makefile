@@ -1,34 +1,53 @@
-# Builds the embedding example against one generated task folder, with nothing but a C99
-# compiler and libm.   make [TASK=panda] [TICKS=500] run;   make rod (paper 000's tick)
+# Builds the embedding examples against one generated task folder, with nothing but a C99
+# compiler and libm. TASK names the folder (generated/$(TASK)) for every target.
+#
+#   make [TASK=panda] [TICKS=500] run    build/embed_$(TASK): the task's dynamics in a 1 kHz loop
+#   make tick TASK=panda_rod [TICKS=500] build/tick_$(TASK): paper 000's controller tick
+#                                        (contact + force_loop + decoupled_control; a task
+#                                        without them stops the build with an #error)
+#   make rod                             the same as make tick TASK=panda_rod
+#   make [TASK=...] all | tick_bin | clean
 TASK ?= panda
 TICKS ?= 500
 GEN ?= ../../generated/$(TASK)
 CC ?= cc
 CFLAGS ?= -std=c99 -O2 -pedantic -Wall -Wextra -Werror
 
-BIN := build/embed_$(TASK)
-TASK_UPPER := $(shell echo $(TASK) | tr a-z A-Z)
+TASK_UPPER := $(shell echo '$(TASK)' | tr a-z A-Z)
+DEFINES := -DTASK=$(TASK) -DTASK_UPPER=$(TASK_UPPER)
+EMBED_BIN := build/embed_$(TASK)
+TICK_BIN := build/tick_$(TASK)
+TASK_FILES := $(GEN)/$(TASK).c $(GEN)/$(TASK).h
 
-all: $(BIN)
+all: $(EMBED_BIN)
 
-$(BIN): main.c $(GEN)/$(TASK).c $(GEN)/$(TASK).h
+$(EMBED_BIN): main.c embed_task.h task_names.h $(TASK_FILES)
 	mkdir -p build
-	$(CC) $(CFLAGS) -I$(GEN) -DTASK=$(TASK) -DTASK_UPPER=$(TASK_UPPER) '-DTASK_HEADER="$(TASK).h"' \
-		main.c $(GEN)/$(TASK).c -o $@ -lm
+	$(CC) $(CFLAGS) -I$(GEN) $(DEFINES) main.c $(GEN)/$(TASK).c -o $@ -lm
 
-run: $(BIN)
-	./$(BIN) $(TICKS)
+run: $(EMBED_BIN)
+	./$(EMBED_BIN) $(TICKS)
 
-# Paper 000's controller tick for tasks/panda_rod.toml (contact, force loop, decoupled control).
-ROD_GEN ?= ../../generated/panda_rod
-build/rod_loop: rod_loop.c $(ROD_GEN)/panda_rod.c $(ROD_GEN)/panda_rod.h
+$(TICK_BIN): rod_loop.c embed_task.h task_names.h $(TASK_FILES)
 	mkdir -p build
-	$(CC) $(CFLAGS) -I$(ROD_GEN) rod_loop.c $(ROD_GEN)/panda_rod.c -o $@ -lm
+	$(CC) $(CFLAGS) -I$(GEN) $(DEFINES) rod_loop.c $(GEN)/$(TASK).c -o $@ -lm
 
-rod: build/rod_loop
-	./build/rod_loop $(TICKS)
+tick_bin: $(TICK_BIN)
+
+tick: $(TICK_BIN)
+	./$(TICK_BIN) $(TICKS)
+
+# The command the README gives for paper 000's tick.
+rod:
+	$(MAKE) tick TASK=panda_rod
+
+# A missing task folder: say what to do instead of "No rule to make target".
+$(TASK_FILES):
+	@echo "examples/embed: $@ not found; generate the task first (make codegen, or" \
+	      "python -m hybridgen codegen tasks/$(TASK).toml)" >&2
+	@exit 1
 
 clean:
 	rm -rf build
 
-.PHONY: all run rod clean
+.PHONY: all run tick_bin tick rod clean
