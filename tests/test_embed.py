@@ -161,7 +161,7 @@ def test_tick_refuses_a_task_without_the_tick_functions(tmp_path):
     proc = _make(embed, "tick", "TASK=panda")
     assert proc.returncode != 0
     assert "#error" in proc.stderr
-    assert "rod_loop.c (make tick) needs a task with a contact" in proc.stderr
+    assert "rod_loop.c (make tick) needs the task's contact function" in proc.stderr
     assert "force_loop and decoupled_control" in proc.stderr
     assert not (embed / "build" / "tick_panda").exists()
 

@@ -38,7 +38,7 @@ embed_program(embed_${TASK} main.c)
 
 if(TICK STREQUAL "AUTO")
   file(STRINGS "${gen_dir}/${TASK}.h" tick_ports
-       REGEX "#define ${TASK_UPPER}_(CONTACT_RANK|FORCE_LOOP_IN_F_MEAS_LEN|DECOUPLED_CONTROL_OUT_TAU_LEN) ")
+       REGEX "#define ${TASK_UPPER}_(CONTACT|FORCE_LOOP|DECOUPLED_CONTROL)_AVAILABLE ")
   list(LENGTH tick_ports n_tick_ports)
   if(n_tick_ports EQUAL 3)
     set(build_tick ON)

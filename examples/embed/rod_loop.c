@@ -19,12 +19,12 @@
 #include "task_names.h"
 
 /* In #if an unknown name reads 0: these catch a task generated without the tick's functions. */
-#if U(_CONTACT_RANK) + 0 == 0 || U(_CONTACT_OUT_N_LEN) + 0 == 0
-#error "rod_loop.c (make tick) needs a task with a contact: its header lacks <TASK>_CONTACT_RANK or the contact function; generate contact, force_loop and decoupled_control (e.g. TASK=panda_rod)"
-#elif U(_FORCE_LOOP_IN_F_MEAS_LEN) + 0 == 0
-#error "rod_loop.c (make tick) needs the task's force_loop function (<TASK>_FORCE_LOOP_IN_F_MEAS_LEN is not defined); generate contact, force_loop and decoupled_control (e.g. TASK=panda_rod)"
-#elif U(_DECOUPLED_CONTROL_OUT_TAU_LEN) + 0 == 0
-#error "rod_loop.c (make tick) needs the task's decoupled_control function (<TASK>_DECOUPLED_CONTROL_OUT_TAU_LEN is not defined); generate contact, force_loop and decoupled_control (e.g. TASK=panda_rod)"
+#if U(_CONTACT_AVAILABLE) + 0 == 0
+#error "rod_loop.c (make tick) needs the task's contact function (<TASK>_CONTACT_AVAILABLE is not defined); generate contact, force_loop and decoupled_control (e.g. TASK=panda_rod)"
+#elif U(_FORCE_LOOP_AVAILABLE) + 0 == 0
+#error "rod_loop.c (make tick) needs the task's force_loop function (<TASK>_FORCE_LOOP_AVAILABLE is not defined); generate contact, force_loop and decoupled_control (e.g. TASK=panda_rod)"
+#elif U(_DECOUPLED_CONTROL_AVAILABLE) + 0 == 0
+#error "rod_loop.c (make tick) needs the task's decoupled_control function (<TASK>_DECOUPLED_CONTROL_AVAILABLE is not defined); generate contact, force_loop and decoupled_control (e.g. TASK=panda_rod)"
 #else
 
 #include <stdlib.h>
