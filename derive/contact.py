@@ -227,7 +227,8 @@ def contact_normals(spec: ContactSpec, R: cs.SX, o: cs.SX) -> tuple[cs.SX, cs.SX
     The matrix not given by the spec is its Householder complement (orthonormal columns)."""
     Rb = cs.diagcat(R, R)
     if spec.kind == "vertices":
-        assert spec.positions is not None and spec.normals is not None
+        if spec.positions is None or spec.normals is None:
+            raise ValueError("a contact of kind 'vertices' needs its positions and normals")
         cols = []
         for p, n in zip(spec.positions, spec.normals, strict=True):
             n_sx = cs.DM(n)
@@ -235,7 +236,9 @@ def contact_normals(spec: ContactSpec, R: cs.SX, o: cs.SX) -> tuple[cs.SX, cs.SX
             cols.append(cs.vertcat(n_sx, cs.cross(arm, n_sx)))
         N = cs.horzcat(*cols)
         return N, householder_complement(N)
-    assert spec.vectors is not None
+    if spec.vectors is None:
+        raise ValueError(f"a contact of kind '{spec.kind}' gives no normals or tangents: N is a "
+                         "run-time input and cannot be derived from the geometry")
     V = cs.SX(cs.DM(spec.vectors))
     if spec.frame == "operational":
         V = cs.mtimes(Rb, V)
