@@ -18,20 +18,25 @@ Configuration q has Pinocchio's layout (nq entries; a continuous joint contribut
 velocities and torques have nv entries. Derivatives with respect to "q" are taken along the
 tangent space: d/dt q = T(q) q_dot with T = ``tangent_map`` (nq x nv).
 
-The module-level ``*_function`` builders return ``casadi.Function`` objects with named inputs and
-outputs; ``PORTS`` documents every name for the manifest.
+The ``build_*`` functions declare each generated function's signature once (``ports.Signature``:
+every input symbol with its Port where it is created, every output with its Port where it is
+computed) and return ``Derived(fn, ports)``; ``DERIVATIONS`` lists them for the registry
+(hybridgen.derive.schemes). The Port constants (``PORT_Q``, ``PORT_Q_DOT``, ``PORT_TAU``,
+...) are shared with the schemes.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import casadi as cs
 import numpy as np
 
 from .linalg import Cholesky, min_ratio
 from .models import JointInfo, Robot
-from .ports import Port
+from .ports import Derivation, Derived, Port, Signature
 from .spatial import (
     Force,
     Inertia,
@@ -42,6 +47,9 @@ from .spatial import (
     rotation_about_axis,
     sx,
 )
+
+if TYPE_CHECKING:
+    from .task import Task
 
 ZERO3 = cs.SX.zeros(3, 1)
 
@@ -318,55 +326,7 @@ def operational_space(sym: SymbolicRobot, q_dot: cs.SX) -> OperationalSpace:
                             min_ratio(M_chol.pivot_ratio, Lambda_inv_chol.pivot_ratio))
 
 
-# --- derived quantities as casadi.Function -----------------------------------------------------
-
-
-def robot_symbols(robot: Robot, *names: str) -> list[cs.SX]:
-    sizes = {"q": robot.nq, "q_dot": robot.nv, "q_ddot": robot.nv}
-    return [cs.SX.sym(n, sizes[n]) for n in names]
-
-
-def make_function(name: str, inputs: dict[str, cs.SX], outputs: dict[str, cs.SX]) -> cs.Function:
-    """A casadi.Function with dense outputs (fixed layouts for the typed C interface)."""
-    return cs.Function(
-        name,
-        list(inputs.values()),
-        [cs.densify(x) for x in outputs.values()],
-        list(inputs),
-        list(outputs),
-        {"cse": True},
-    )
-
-
-def dynamics_function(robot: Robot) -> cs.Function:
-    """dynamics(q[nq], q_dot[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv],
-    J_dot_q_dot[6]).
-
-    M: joint-space inertia (CRBA); h = C(q, q_dot) q_dot + g(q) (pinocchio.nonLinearEffects);
-    g: gravity torque; oMf: homogeneous pose of the operational frame; J: frame Jacobian,
-    LOCAL_WORLD_ALIGNED, linear rows first; J_dot_q_dot = J' q_dot in the same frame.
-    """
-    q, q_dot = robot_symbols(robot, "q", "q_dot")
-    sym = SymbolicRobot(robot, q)
-    v = sym.velocities(q_dot)
-    outputs = {
-        "M": sym.crba(),
-        "h": sym.rnea(q_dot, None, gravity=True, v=v),
-        "g": sym.rnea(cs.SX.zeros(robot.nv), None, gravity=True),
-        "oMf": sym.frame_placement().homogeneous(),
-        "J": sym.frame_jacobian(),
-        "J_dot_q_dot": sym.frame_jdot_qd(q_dot, v=v),
-    }
-    return make_function("dynamics", {"q": q, "q_dot": q_dot}, outputs)
-
-
-def inverse_dynamics_function(robot: Robot) -> cs.Function:
-    """inverse_dynamics(q[nq], q_dot[nv], q_ddot[nv]) -> tau[nv] = M q_ddot + h (RNEA,
-    pinocchio.rnea)."""
-    q, q_dot, q_ddot = robot_symbols(robot, "q", "q_dot", "q_ddot")
-    tau = SymbolicRobot(robot, q).rnea(q_dot, q_ddot)
-    return make_function("inverse_dynamics", {"q": q, "q_dot": q_dot, "q_ddot": q_ddot},
-                         {"tau": tau})
+# --- quantities the derivations share ------------------------------------------------------
 
 
 def coriolis_matrix(sym: SymbolicRobot, q_dot: cs.SX, M: cs.SX | None = None) -> cs.SX:
@@ -381,15 +341,6 @@ def coriolis_matrix(sym: SymbolicRobot, q_dot: cs.SX, M: cs.SX | None = None) ->
     M_dot = cs.reshape(cs.jtimes(cs.vec(M), sym.q, cs.mtimes(T, q_dot)), M.shape)
     K = cs.mtimes(cs.jacobian(cs.mtimes(M, q_dot), sym.q), T)
     return (M_dot + K - K.T) / 2
-
-
-def coriolis_function(robot: Robot) -> cs.Function:
-    """coriolis(q[nq], q_dot[nv]) -> (C[nv x nv], M_dot[nv x nv]): Christoffel-form Coriolis matrix
-    and dM/dt along q_dot (M_dot = C + C^T)."""
-    q, q_dot = robot_symbols(robot, "q", "q_dot")
-    sym = SymbolicRobot(robot, q)
-    C = coriolis_matrix(sym, q_dot)
-    return make_function("coriolis", {"q": q, "q_dot": q_dot}, {"C": C, "M_dot": C + C.T})
 
 
 def rpy_from_rotation(R: cs.SX) -> cs.SX:
@@ -424,24 +375,6 @@ def rpy_rate_matrix_inverse(gamma: cs.SX) -> cs.SX:
     )
 
 
-def euler_pose_function(robot: Robot) -> cs.Function:
-    """euler_pose(q[nq]) -> (X[6], P[6x6], J_A[6 x nv]).
-
-    X = [x; gamma]: frame origin in the world and roll-pitch-yaw angles (``rpy_from_rotation``);
-    P = blockdiag(1, E(gamma)) maps Xdot to the LOCAL_WORLD_ALIGNED twist, Y = P Xdot (papers 001,
-    003); J_A = P^-1 J the analytical Jacobian, Xdot = J_A q_dot. Singular at pitch = +-pi/2.
-    """
-    (q,) = robot_symbols(robot, "q")
-    sym = SymbolicRobot(robot, q)
-    oMf = sym.frame_placement()
-    gamma = rpy_from_rotation(oMf.R)
-    P = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix(gamma))
-    Pinv = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix_inverse(gamma))
-    J_A = cs.mtimes(Pinv, sym.frame_jacobian())
-    return make_function("euler_pose", {"q": q},
-                         {"X": cs.vertcat(oMf.p, gamma), "P": P, "J_A": J_A})
-
-
 def torque_regressor(sym: SymbolicRobot, q_dot: cs.SX, q_ddot: cs.SX) -> cs.SX:
     """Y (nv x 10 n) with tau = Y pi + armature * q_ddot, pi the stacked dynamic parameters of the
     bodies (pinocchio.Inertia.toDynamicParameters order).
@@ -457,44 +390,152 @@ def torque_regressor(sym: SymbolicRobot, q_dot: cs.SX, q_ddot: cs.SX) -> cs.SX:
     return cs.jacobian(tau - arm, pi)
 
 
-def regressor_function(robot: Robot) -> cs.Function:
+# --- derived functions: each declares its signature once (ports.Signature) --------------------
+
+LWA = "LOCAL_WORLD_ALIGNED at the operational frame, linear first"
+
+PORT_Q = Port("rad|m", "q", "Pinocchio configuration layout: nq entries, (cos, sin) per "
+              "continuous joint", "joint configuration, Pinocchio layout (nq; cos, sin per "
+              "continuous joint)")
+PORT_Q_DOT = Port("rad/s|m/s", "q̇", "d/dt q = T(q) q̇ (T: tangent map, nq x nv)",
+                  "joint velocity (nv)")
+PORT_Q_DDOT = Port("rad/s^2|m/s^2", "q̈", "q̈ = d/dt q̇", "joint acceleration (nv)")
+PORT_TAU = Port("N m|N", "τ", "τ = M q̈ + h", "joint torque/force (nv)")
+PORT_TAU_0 = Port("N m|N", "τ_0", "τ = Jᵀ f + (1 − Jᵀ J̄ᵀ) τ_0, J̄ = M⁻¹ Jᵀ Λ_0, (21), 000",
+                  "joint torque projected into the dynamically consistent null space "
+                  "(redundant arms)")
+PORT_M = Port("kg m^2|kg", "M(q)", "τ = M q̈ + h (CRBA)",
+              "joint-space inertia matrix, symmetric positive definite")
+PORT_H = Port("N m|N", "h(q, q̇)", "h = C q̇ + g", "nonlinear effects (Coriolis, centrifugal, "
+              "gravity), as pinocchio.nonLinearEffects")
+PORT_G = Port("N m|N", "g(q)", "g = h(q, 0)", "generalized gravity torque")
+PORT_OMF = Port("m (translation), 1 (rotation)", "⁰M_f", "p_world = R p_f + p",
+                "homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]",
+                frame="world")
+PORT_J = Port("m/rad|1, 1", "J(q)", "[v; ω] = J q̇", "frame Jacobian, LOCAL_WORLD_ALIGNED, "
+              "rows: linear velocity of the frame origin, angular velocity (world axes)",
+              frame=LWA)
+PORT_J_DOT_Q_DOT = Port("m/s^2, rad/s^2", "J̇ q̇", "J̇ q̇ = [a; ω̇] at q̈ = 0 (classical "
+                        "acceleration, no gravity)", "time variation of J times q_dot: "
+                        "classical acceleration of the frame at q_ddot = 0, "
+                        "LOCAL_WORLD_ALIGNED", frame=LWA)
+PORT_C = Port("N m s|N s", "C(q, q̇)", "C_ij = Σ_k Γ_ijk q̇_k (Christoffel), Ṁ − 2C skew",
+              "Coriolis matrix, Christoffel form")
+PORT_M_DOT = Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along q_dot")
+PORT_X = Port("m, rad", "X = [x; γ]", "R = Rz(γ3) Ry(γ2) Rx(γ1), 001 Sec. 2",
+              "frame position (world) and roll-pitch-yaw angles gamma, "
+              "R = Rz(gamma3) Ry(gamma2) Rx(gamma1)", frame="world")
+PORT_P = Port("1", "P", "Y = P Ẋ", "maps Xdot to the frame twist [v; w] (world axes)",
+              frame="from Xdot (world, roll-pitch-yaw rates) to " + LWA)
+PORT_J_A = Port("m/rad|1, 1", "J_A", "Ẋ = J_A q̇", "analytical Jacobian P^-1 J",
+                frame="rows: world position, roll-pitch-yaw angles")
+PORT_Y = Port("(N m|N)/kg, (N m|N)/(kg m), (N m|N)/(kg m^2) for the columns m, m c, I of "
+              "each body", "Y(q, q̇, q̈)", "τ = Y π", "joint-torque regressor over the 10 "
+              "dynamic parameters per body (m, m c, I about the joint frame origin)",
+              frame="parameters in each body's joint frame")
+
+
+def build_dynamics(robot: Robot) -> Derived:
+    """dynamics(q[nq], q_dot[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv],
+    J_dot_q_dot[6]).
+
+    M: joint-space inertia (CRBA); h = C(q, q_dot) q_dot + g(q) (pinocchio.nonLinearEffects);
+    g: gravity torque; oMf: homogeneous pose of the operational frame; J: frame Jacobian,
+    LOCAL_WORLD_ALIGNED, linear rows first; J_dot_q_dot = J' q_dot in the same frame.
+    """
+    sig = Signature("dynamics")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    sym = SymbolicRobot(robot, q)
+    v = sym.velocities(q_dot)
+    sig.output("M", sym.crba(), PORT_M)
+    sig.output("h", sym.rnea(q_dot, None, gravity=True, v=v), PORT_H)
+    sig.output("g", sym.rnea(cs.SX.zeros(robot.nv), None, gravity=True), PORT_G)
+    sig.output("oMf", sym.frame_placement().homogeneous(), PORT_OMF)
+    sig.output("J", sym.frame_jacobian(), PORT_J)
+    sig.output("J_dot_q_dot", sym.frame_jdot_qd(q_dot, v=v), PORT_J_DOT_Q_DOT)
+    return sig.function()
+
+
+def build_inverse_dynamics(robot: Robot) -> Derived:
+    """inverse_dynamics(q[nq], q_dot[nv], q_ddot[nv]) -> tau[nv] = M q_ddot + h (RNEA,
+    pinocchio.rnea)."""
+    sig = Signature("inverse_dynamics")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    q_ddot = sig.input("q_ddot", robot.nv, PORT_Q_DDOT)
+    sig.output("tau", SymbolicRobot(robot, q).rnea(q_dot, q_ddot), PORT_TAU)
+    return sig.function()
+
+
+def build_coriolis(robot: Robot) -> Derived:
+    """coriolis(q[nq], q_dot[nv]) -> (C[nv x nv], M_dot[nv x nv]): Christoffel-form Coriolis matrix
+    and dM/dt along q_dot (M_dot = C + C^T)."""
+    sig = Signature("coriolis")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    coriolis = coriolis_matrix(SymbolicRobot(robot, q), q_dot)
+    sig.output("C", coriolis, PORT_C)
+    sig.output("M_dot", coriolis + coriolis.T, PORT_M_DOT)
+    return sig.function()
+
+
+def build_euler_pose(robot: Robot) -> Derived:
+    """euler_pose(q[nq]) -> (X[6], P[6x6], J_A[6 x nv]).
+
+    X = [x; gamma]: frame origin in the world and roll-pitch-yaw angles (``rpy_from_rotation``);
+    P = blockdiag(1, E(gamma)) maps Xdot to the LOCAL_WORLD_ALIGNED twist, Y = P Xdot (papers 001,
+    003); J_A = P^-1 J the analytical Jacobian, Xdot = J_A q_dot. Singular at pitch = +-pi/2.
+    """
+    sig = Signature("euler_pose")
+    q = sig.input("q", robot.nq, PORT_Q)
+    sym = SymbolicRobot(robot, q)
+    oMf = sym.frame_placement()
+    gamma = rpy_from_rotation(oMf.R)
+    Pinv = cs.diagcat(cs.SX.eye(3), rpy_rate_matrix_inverse(gamma))
+    sig.output("X", cs.vertcat(oMf.p, gamma), PORT_X)
+    sig.output("P", cs.diagcat(cs.SX.eye(3), rpy_rate_matrix(gamma)), PORT_P)
+    sig.output("J_A", cs.mtimes(Pinv, sym.frame_jacobian()), PORT_J_A)
+    return sig.function()
+
+
+def build_regressor(robot: Robot) -> Derived:
     """regressor(q[nq], q_dot[nv], q_ddot[nv]) -> Y[nv x 10 nv]
     (pinocchio.computeJointTorqueRegressor)."""
-    q, q_dot, q_ddot = robot_symbols(robot, "q", "q_dot", "q_ddot")
-    Y = torque_regressor(SymbolicRobot(robot, q), q_dot, q_ddot)
-    return make_function("regressor", {"q": q, "q_dot": q_dot, "q_ddot": q_ddot}, {"Y": Y})
+    sig = Signature("regressor")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    q_ddot = sig.input("q_ddot", robot.nv, PORT_Q_DDOT)
+    sig.output("Y", torque_regressor(SymbolicRobot(robot, q), q_dot, q_ddot), PORT_Y)
+    return sig.function()
 
 
-DERIVATIONS = {
-    "dynamics": dynamics_function,
-    "inverse_dynamics": inverse_dynamics_function,
-    "coriolis": coriolis_function,
-    "euler_pose": euler_pose_function,
-    "regressor": regressor_function,
-}
+def _on_robot(builder: Callable[[Robot], Derived]) -> Callable[[Task], Derived]:
+    """A robot-only builder as a task builder (these functions need only ``task.robot``)."""
+    def build(task: Task) -> Derived:
+        return builder(task.robot)
+    return build
 
-PORTS = {
-    "q": Port("rad|m", "q", "", "joint configuration, Pinocchio layout (nq; cos, sin per "
-              "continuous joint)"),
-    "q_dot": Port("rad/s|m/s", "q̇", "", "joint velocity (nv)"),
-    "q_ddot": Port("rad/s^2|m/s^2", "q̈", "", "joint acceleration (nv)"),
-    "tau": Port("N m|N", "τ", "τ = M q̈ + h", "joint torque/force (nv)"),
-    "M": Port("kg m^2|kg", "M(q)", "", "joint-space inertia matrix, symmetric positive definite"),
-    "h": Port("N m|N", "h(q, q̇)", "h = C q̇ + g", "nonlinear effects (Coriolis, centrifugal, "
-              "gravity), as pinocchio.nonLinearEffects"),
-    "g": Port("N m|N", "g(q)", "", "generalized gravity torque"),
-    "oMf": Port("m (translation), 1 (rotation)", "⁰M_f", "", "homogeneous pose of the "
-                "operational frame in the world, [[R, p], [0, 1]]"),
-    "J": Port("m/rad|1", "J(q)", "", "frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear "
-              "velocity of the frame origin, angular velocity (world axes)"),
-    "J_dot_q_dot": Port("m/s^2, rad/s^2", "J̇ q̇", "", "time variation of J times q_dot: classical "
-                    "acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED"),
-    "C": Port("N m s|N s", "C(q, q̇)", "Ṁ − 2C skew", "Coriolis matrix, Christoffel form"),
-    "M_dot": Port("kg m^2/s|kg/s", "Ṁ", "Ṁ = C + Cᵀ", "time derivative of M along q_dot"),
-    "X": Port("m, rad", "X = [x; γ]", "001 Sec. 2", "frame position (world) and roll-pitch-yaw "
-              "angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1)"),
-    "P": Port("1", "P", "Y = P Ẋ", "maps Xdot to the frame twist [v; w] (world axes)"),
-    "J_A": Port("m/rad|1", "J_A", "Ẋ = J_A q̇", "analytical Jacobian P^-1 J"),
-    "Y": Port("various", "Y(q, q̇, q̈)", "τ = Y π", "joint-torque regressor over the 10 "
-              "dynamic parameters per body (m, m c, I about the joint frame origin)"),
-}
+
+DERIVATIONS = (
+    Derivation("dynamics", _on_robot(build_dynamics), __name__),
+    Derivation("inverse_dynamics", _on_robot(build_inverse_dynamics), __name__),
+    Derivation("coriolis", _on_robot(build_coriolis), __name__),
+    Derivation("euler_pose", _on_robot(build_euler_pose), __name__),
+    Derivation("regressor", _on_robot(build_regressor), __name__),
+)
+
+
+# --- compatibility for bench/run.py (not edited in this change) -------------------------------
+# It times ``dynamics_function(robot)`` and registers it with ``PORTS``; once it uses
+# ``build_dynamics(robot)`` (``.fn``, ``.ports``) these two can go.
+
+
+def dynamics_function(robot: Robot) -> cs.Function:
+    """The casadi.Function of ``build_dynamics``."""
+    return build_dynamics(robot).fn
+
+
+PORTS: Mapping[str, Port] = {"q": PORT_Q, "q_dot": PORT_Q_DOT, "M": PORT_M, "h": PORT_H,
+                             "g": PORT_G, "oMf": PORT_OMF, "J": PORT_J,
+                             "J_dot_q_dot": PORT_J_DOT_Q_DOT}

@@ -39,7 +39,10 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     [codegen]
     functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 
-Errors are ``TaskError`` with the file and the dotted field in the message.
+Errors are ``TaskError`` with the file and the dotted field in the message. This module only
+parses: it does not know the derivations, so whether the task can have the functions it lists
+(known names, each once, the tables each one needs) is checked by the registry,
+``hybridgen.derive.schemes.check_task(task)``, which codegen and the CLI call.
 """
 
 from __future__ import annotations
@@ -52,15 +55,10 @@ from pathlib import Path
 from typing import Any
 
 from .contact import ContactError, ContactSpec, parse_contact
+from .errors import TaskError
 from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
-from .schemes import DERIVATIONS, NEEDS
-from .surfaces import SPACES, SurfaceError, SurfaceSpec, parse_surface
-
-
-class TaskError(ValueError):
-    """A task file that cannot be used; the message names the file and the field."""
-
+from .surfaces import SurfaceError, SurfaceSpec, parse_surface
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 _TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "codegen"}
@@ -72,7 +70,8 @@ _CODEGEN_KEYS = {"functions"}
 @dataclass(frozen=True)
 class Task:
     """A validated task: ``name`` (C prefix), the ``robot``, the ``functions`` to generate,
-    ``source`` (how the robot was given, for the manifest) and ``digest`` (sha256 of the file)."""
+    ``source`` (how the robot was given, for the manifest), ``digest`` (sha256 of the file) and
+    ``path`` (the task file as given, for error messages; empty for a command-line task)."""
 
     name: str
     description: str
@@ -84,6 +83,13 @@ class Task:
     contact: ContactSpec | None = None
     surface: SurfaceSpec | None = None
     grasp: GraspSpec | None = None
+    path: str = ""
+
+    @property
+    def functions_field(self) -> str:
+        """Where ``functions`` came from, as error messages name it: "<file>: field
+        'codegen.functions'", or "--functions" for a command-line task."""
+        return f"{self.path}: field 'codegen.functions'" if self.path else "--functions"
 
 
 def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
@@ -109,39 +115,12 @@ def check_name(name: str, what: str) -> str:
     return name
 
 
-def check_functions(functions: list[str], what: str, contact: ContactSpec | None = None,
-                    surface: SurfaceSpec | None = None, nv: int = 0,
-                    grasp: GraspSpec | None = None) -> tuple[str, ...]:
-    """Function names known to the derivations, without repeats; those that need a contact
-    model need a ``[contact]`` table, those of paper 001 a ``[surface]`` and nv = m (single
-    arm) or a ``[grasp]`` (hand)."""
+def _function_names(functions: list[Any], what: str) -> tuple[str, ...]:
+    """The listed function names, as strings (whether a derivation has each name, and whether
+    the task can have it, is the registry's check: schemes.check_task)."""
     for fn in functions:
-        if fn not in DERIVATIONS:
-            raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
-        needs = NEEDS[fn]
-        if needs == "grasp":
-            if surface is None or grasp is None or surface.space != "pose":
-                raise TaskError(f"{what}: '{fn}' needs a [grasp] table and a [surface] with "
-                                "space = \"pose\"")
-            if grasp.fingers < 3:
-                raise TaskError(f"{what}: '{fn}' measures the object from three fingertips; "
-                                f"the grasp has {grasp.fingers}")
-            continue
-        if needs == "surface":
-            if surface is None:
-                raise TaskError(f"{what}: '{fn}' needs a [surface] table")
-            if nv != SPACES[surface.space]:
-                raise TaskError(f"{what}: '{fn}' needs a square J: the robot has nv = {nv} "
-                                f"joints, the surface's space '{surface.space}' has "
-                                f"m = {SPACES[surface.space]} (001 Sec. 2)")
-            continue
-        if needs and contact is None:
-            raise TaskError(f"{what}: '{fn}' needs a [contact] table")
-        if needs == "geometry" and contact is not None and contact.kind == "runtime":
-            raise TaskError(f"{what}: '{fn}' computes N from the task's contact geometry, but "
-                            "[contact] only gives a rank (N is a run-time input)")
-    if len(set(functions)) != len(functions) or not functions:
-        raise TaskError(f"{what}: list each function once, at least one")
+        if not isinstance(fn, str):
+            raise TaskError(f"{what}: function names are strings, got {fn!r}")
     return tuple(functions)
 
 
@@ -170,7 +149,8 @@ def _payload(table: Any, path: Path) -> Payload:
 
 
 def load_task(path: str | Path) -> Task:
-    """Read and validate a task file; builds the robot model (Pinocchio) on the way."""
+    """Read and validate a task file; builds the robot model (Pinocchio) on the way. The
+    function list is checked against the derivations by ``schemes.check_task``."""
     path = Path(path)
     try:
         raw = path.read_bytes()
@@ -242,34 +222,35 @@ def load_task(path: str | Path) -> Task:
         if "functions" in codegen
         else ["dynamics"]
     )
-    functions_checked = check_functions(functions, f"{path}: field 'codegen.functions'",
-                                        contact, surface, robot.nv, grasp)
+    function_names = _function_names(functions, f"{path}: field 'codegen.functions'")
     return Task(
         name=name,
         description=description,
         file_name=path.name,
         robot=robot,
         robot_source=source,
-        functions=functions_checked,
+        functions=function_names,
         digest=hashlib.sha256(raw).hexdigest(),
         contact=contact,
         surface=surface,
         grasp=grasp,
+        path=str(path),
     )
 
 
 def task_from_urdf(
     urdf: str | Path, frame: str, name: str, lock: list[str], functions: list[str]
 ) -> Task:
-    """The task equivalent of ``codegen --urdf PATH --frame FRAME --name NAME [--lock ...]``."""
+    """The task equivalent of ``codegen --urdf PATH --frame FRAME --name NAME [--lock ...]``
+    (its functions are checked by ``schemes.check_task``, as a task file's)."""
     check_name(name, "--name")
-    functions_checked = check_functions(functions, "--functions")
+    function_names = _function_names(functions, "--functions")
     try:
         robot = load_urdf(urdf, frame, lock)
     except ModelError as exc:
         raise TaskError(f"--urdf {urdf}: {exc}") from exc
     spec = repr((Path(urdf).name, frame, name, sorted(lock), functions)).encode()
-    return Task(name, "", "", robot, f"urdf:{Path(urdf).name}", functions_checked,
+    return Task(name, "", "", robot, f"urdf:{Path(urdf).name}", function_names,
                 hashlib.sha256(spec).hexdigest())
 
 

@@ -64,7 +64,7 @@ def check(robot: str, quantity: str, ours: np.ndarray, refs: list[np.ndarray],
 @pytest.mark.parametrize("name", ROBOTS)
 def test_dynamics_matches_pinocchio(name, robots, states, references):
     Q, V, _ = states[name]
-    fn = R.dynamics_function(robots[name])
+    fn = R.build_dynamics(robots[name]).fn
     out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
     for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
         check(name, key, out[key], [r[key] for r in references[name]])
@@ -72,13 +72,13 @@ def test_dynamics_matches_pinocchio(name, robots, states, references):
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_rnea_matches_pinocchio(name, robots, states, references):
-    (tau,) = evaluate(R.inverse_dynamics_function(robots[name]), *states[name])
+    (tau,) = evaluate(R.build_inverse_dynamics(robots[name]).fn, *states[name])
     check(name, "tau (rnea)", tau, [r["tau"] for r in references[name]])
 
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_regressor_matches_pinocchio(name, robots, states, references):
-    (Y,) = evaluate(R.regressor_function(robots[name]), *states[name])
+    (Y,) = evaluate(R.build_regressor(robots[name]).fn, *states[name])
     check(name, "Y (regressor)", Y, [r["Y"] for r in references[name]])
 
 
@@ -95,7 +95,7 @@ def test_regressor_times_parameters_is_rnea_with_random_parameters(name, robots,
     pi = np.concatenate([model.inertias[i].toDynamicParameters()
                          for i in range(1, model.njoints)])
     Q, V, A = (x[:50] for x in states[name])
-    (Y,) = evaluate(R.regressor_function(robot), Q, V, A)
+    (Y,) = evaluate(R.build_regressor(robot).fn, Q, V, A)
     data = model.createData()
     ours = [Y[k] @ pi + model.armature * A[k] for k in range(len(Q))]
     refs = [pin.rnea(model, data, Q[k], V[k], A[k]) for k in range(len(Q))]
@@ -107,7 +107,7 @@ def test_jdot_qd_matches_finite_difference_of_J(name, robots, states):
     """J'q_dot = d/dt J(q(t)) q_dot, by a central difference of Pinocchio's J along q_dot."""
     robot = robots[name]
     Q, V, _ = (x[:100] for x in states[name])
-    fn = R.dynamics_function(robot)
+    fn = R.build_dynamics(robot).fn
     jdot = evaluate(fn, Q, V)[fn.name_out().index("J_dot_q_dot")]
     eps = 1e-6
     refs = []
@@ -125,7 +125,7 @@ def test_coriolis_christoffel_properties(name, robots, states, references):
     Pinocchio's M; M_dot = C + C^T."""
     robot = robots[name]
     Q, V, _ = states[name]
-    C, M_dot = evaluate(R.coriolis_function(robot), Q, V)
+    C, M_dot = evaluate(R.build_coriolis(robot).fn, Q, V)
     check(name, "C q_dot", np.einsum("kij,kj->ki", C, V), [r["Cqd"] for r in references[name]])
     eps = 1e-6
     skew, mdot_fd = [], []
@@ -146,7 +146,7 @@ def test_coriolis_christoffel_properties(name, robots, states, references):
 def test_euler_pose_matches_pinocchio_rpy(name, robots, states, references):
     robot = robots[name]
     Q, V, _ = states[name]
-    X, P, J_A = evaluate(R.euler_pose_function(robot), Q)
+    X, P, J_A = evaluate(R.build_euler_pose(robot).fn, Q)
     refs = references[name]
     check(name, "X (pose, rpy)", X, [r["X"] for r in refs])
     check(name, "P (rpy rates)", P[:, 3:, 3:], [r["E"] for r in refs])
@@ -155,8 +155,8 @@ def test_euler_pose_matches_pinocchio_rpy(name, robots, states, references):
     eps = 1e-6
     fd = []
     for q, v in zip(Q[:100], V[:100], strict=True):
-        Xp = evaluate(R.euler_pose_function(robot), integrate(robot, q, eps * v)[None])[0][0]
-        Xm = evaluate(R.euler_pose_function(robot), integrate(robot, q, -eps * v)[None])[0][0]
+        Xp = evaluate(R.build_euler_pose(robot).fn, integrate(robot, q, eps * v)[None])[0][0]
+        Xm = evaluate(R.build_euler_pose(robot).fn, integrate(robot, q, -eps * v)[None])[0][0]
         fd.append((Xp - Xm) / (2 * eps))
     check(name, "J_A q_dot (finite diff.)", np.einsum("kij,kj->ki", J_A[:100], V[:100]), fd,
           tol=1e-6)
@@ -165,7 +165,7 @@ def test_euler_pose_matches_pinocchio_rpy(name, robots, states, references):
 def test_mass_matrix_is_symmetric_positive_definite(robots, states):
     for name in ROBOTS:
         Q, V, _ = states[name]
-        M = evaluate(R.dynamics_function(robots[name]), Q, V)[0]
+        M = evaluate(R.build_dynamics(robots[name]).fn, Q, V)[0]
         assert np.allclose(M, np.swapaxes(M, 1, 2), rtol=0, atol=1e-12)
         assert np.linalg.eigvalsh(M).min() > 0
 
@@ -191,7 +191,7 @@ def test_dynamics_at_special_configurations(name, robots):
     robot = robots[name]
     Q = special_configurations(robot)
     V = np.random.default_rng(3).standard_normal((len(Q), robot.nv))
-    fn = R.dynamics_function(robot)
+    fn = R.build_dynamics(robot).fn
     out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
     refs = [pinocchio_reference(robot, q, v, 0 * v) for q, v in zip(Q, V, strict=True)]
     for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
@@ -206,7 +206,7 @@ def test_dynamics_matches_lagrange_equations_in_sympy(name, robots, states):
     robot = robots[name]
     M_fn, h_fn, g_fn = lagrangian_model(robot)
     Q, V, _ = (x[:50] for x in states[name])
-    fn = R.dynamics_function(robot)
+    fn = R.build_dynamics(robot).fn
     out = dict(zip(fn.name_out(), evaluate(fn, Q, V), strict=True))
     for key, ref_fn in (("M", M_fn), ("h", h_fn), ("g", g_fn)):
         refs = [np.asarray(ref_fn(list(q), list(v)), dtype=float) for q, v in zip(Q, V,

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hybridgen.derive import robot as R
+from hybridgen.derive.schemes import DERIVATIONS
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
 
@@ -35,7 +35,7 @@ def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
     robot = tasks[name].robot
     Q, V, A = random_states(robot, N_STATES, seed=11)
     for fn_name in tasks[name].functions:
-        fn = R.DERIVATIONS[fn_name](robot)
+        fn = DERIVATIONS[fn_name].build(tasks[name]).fn
         c_fn = modules[name][fn_name]
         args = {"q": Q, "q_dot": V, "q_ddot": A}
         inputs = {p: args[p] for p in fn.name_in()}

@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
 
+from hybridgen.derive.schemes import DERIVATIONS, check_task
 from hybridgen.derive.task import TaskError, load_task
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -16,6 +20,7 @@ def test_shipped_tasks_load(path):
     task = load_task(path)
     assert task.name == path.stem
     assert "dynamics" in task.functions
+    assert [d.name for d in check_task(task)] == list(task.functions)
 
 
 GOOD_ROBOT = '[robot]\nexample_robot_data = "ur5"\nframe = "tool0"\n'
@@ -63,51 +68,124 @@ PAYLOAD = ("[robot.payload]\nmass = 0.4\ncom = [0.0, 0.0, 0.0]\n"
     ],
 )
 def test_task_errors_name_the_field(tmp_path, text, message):
+    """Parse errors come from load_task, function-list errors (names, preconditions) from the
+    registry's check_task: either way the message names the file and the field."""
     path = tmp_path / "task.toml"
     path.write_text(text)
     with pytest.raises(TaskError) as err:
-        load_task(path)
+        check_task(load_task(path))
     assert message in str(err.value)
     assert str(path) in str(err.value)
 
 
-def test_missing_task_file(tmp_path):
-    with pytest.raises(TaskError, match="task file not found"):
-        load_task(tmp_path / "none.toml")
+SURFACE = ('[surface]\nspace = "position"\nparameters = ["x"]\nphi = ["x", "0", "0"]\n')
 
 
-def test_urdf_path_is_relative_to_the_task_file(tmp_path):
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('name = "x"\n' + GOOD_ROBOT + '[codegen]\nfunctions = ["surface"]\n',
+         "field 'codegen.functions': 'surface' needs a [surface] table"),
+        ('name = "x"\n' + GOOD_ROBOT + SURFACE + '[codegen]\nfunctions = ["cole_control"]\n',
+         "'cole_control' needs a square J: the robot has nv = 6 joints, the surface's space "
+         "'position' has m = 3"),
+        ('name = "x"\n' + GOOD_ROBOT + SURFACE + '[codegen]\nfunctions = ["grasp"]\n',
+         "'grasp' needs a [grasp] table and a [surface] with space = \"pose\""),
+        ('name = "x"\n' + GOOD_ROBOT + '[codegen]\nfunctions = []\n',
+         "list each function once, at least one"),
+        ('name = "x"\n' + GOOD_ROBOT + '[codegen]\nfunctions = ["dynamics", 3]\n',
+         "field 'codegen.functions': function names are strings"),
+    ],
+)
+def test_preconditions_name_the_function_and_the_field(tmp_path, text, message):
+    path = tmp_path / "task.toml"
+    path.write_text(text)
+    with pytest.raises(TaskError) as err:
+        check_task(load_task(path))
+    assert message in str(err.value)
+    assert str(path) in str(err.value)
+
+
+def test_the_parser_does_not_check_the_registry(tmp_path):
+    """load_task only parses: an unknown function passes it, check_task (and the registry's
+    lookup in codegen) refuses it."""
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + GOOD_ROBOT + '[codegen]\nfunctions = ["fly"]\n')
+    task = load_task(path)
+    assert task.functions == ("fly",)
+    with pytest.raises(TaskError, match="unknown function 'fly'"):
+        check_task(task)
+    with pytest.raises(TaskError, match="field 'codegen.functions': unknown function 'fly'"):
+        DERIVATIONS["fly"]
+
+
+def test_generate_refuses_an_unchecked_task_before_deriving(tmp_path):
+    """codegen.generate on a task that skipped check_task: an unknown name is a TaskError
+    naming 'codegen.functions', a failed precondition the precondition's TaskError, and no
+    folder is written."""
+    import dataclasses
+
+    from hybridgen.derive.codegen import generate
+
+    task = load_task(ROOT / "tasks" / "ur5.toml")
+    for functions, message in ((("dynamics", "fly"), "unknown function 'fly'"),
+                               (("dynamics", "force_loop"), "'force_loop' needs a [contact]")):
+        with pytest.raises(TaskError, match=re.escape(message)) as err:
+            generate(dataclasses.replace(task, functions=functions), tmp_path / "out")
+        assert "'codegen.functions'" in str(err.value)
+    assert not (tmp_path / "out").exists()
+
+
+def test_task_module_does_not_import_the_derivations():
+    """No import cycle: the task parser imports nothing of derive/schemes."""
+    code = ("import sys, hybridgen.derive.task; "
+            "assert not [m for m in sys.modules if m.startswith('hybridgen.derive.schemes')], "
+            "sorted(m for m in sys.modules if m.startswith('hybridgen'))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "tasks").glob("*.toml")), ids=lambda p: p.stem)
+def test_every_port_has_its_equation_unit_and_frame(path):
+    """Each port of each function a shipped task generates states its equation and a unit (per
+    block where it differs, never "various"); a 6D or Cartesian quantity (a unit given per
+    linear, angular block, or 6 rows that are not joint space) states its frame."""
+    task = load_task(path)
+    for d in check_task(task):
+        derived = d.build(task)
+        fn = derived.fn
+        assert sorted(derived.ports) == sorted(list(fn.name_in()) + list(fn.name_out()))
+        shapes = {n: fn.size_in(k) for k, n in enumerate(fn.name_in())}
+        shapes |= {n: fn.size_out(k) for k, n in enumerate(fn.name_out())}
+        for name, port in derived.ports.items():
+            where = f"{d.name}.{name}"
+            assert port.equation, where
+            assert port.unit and "various" not in port.unit, where
+            rows = shapes[name][0]
+            if ", " in port.unit or (rows == 6 and rows not in (task.robot.nq, task.robot.nv)):
+                assert port.frame, where
+
+
+def _codegen_cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "hybridgen", "codegen", *args], cwd=ROOT,
+                          capture_output=True, text=True, check=False)
+
+
+def test_codegen_cli_checks_the_functions_at_configuration_time(tmp_path):
+    """The CLI runs check_task right after loading: a function the registry does not know, or
+    whose precondition fails, exits with status 2 and nothing is written."""
     from hybridgen.derive.models import example_robot_urdf
 
-    (tmp_path / "robots").mkdir()
-    (tmp_path / "robots" / "arm.urdf").write_bytes(example_robot_urdf("ur5").read_bytes())
-    path = tmp_path / "arm.toml"
-    path.write_text('name = "arm"\n[robot]\nurdf = "robots/arm.urdf"\nframe = "tool0"\n')
-    task = load_task(path)
-    assert task.robot.nv == 6 and task.robot_source == "urdf:robots/arm.urdf"
-    assert task.functions == ("dynamics",)
-
-
-def test_payload_adds_the_held_body_to_the_model(tmp_path):
-    """[robot.payload] equals appending the same body to the frame's parent joint with
-    Pinocchio (the mass matrices agree at random configurations)."""
-    import numpy as np
-    import pinocchio as pin
-
-    path = tmp_path / "held.toml"
-    path.write_text('name = "held"\n' + GOOD_ROBOT + PAYLOAD.replace(
-        "com = [0.0, 0.0, 0.0]", "com = [0.0, 0.05, 0.1]"))
-    task = load_task(path)
-    plain = load_task(ROOT / "tasks" / "ur5.toml").robot
-    model = plain.model.copy()
-    frame = model.frames[plain.frame_id]
-    body = pin.Inertia(0.4, np.array([0.0, 0.05, 0.1]), 0.01 * np.eye(3))
-    model.appendBodyToJoint(frame.parentJoint, body, frame.placement)
-    data, data_ref = task.robot.model.createData(), model.createData()
-    rng = np.random.default_rng(0)
-    for _ in range(10):
-        q = rng.uniform(-3, 3, 6)
-        M = pin.crba(task.robot.model, data, q)
-        M_ref = pin.crba(model, data_ref, q)
-        assert np.allclose(M, M_ref, atol=1e-12)
-    assert task.robot.payload is not None and task.robot.model_hash != plain.model_hash
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\n' + GOOD_ROBOT + '[codegen]\nfunctions = ["force_loop"]\n')
+    out = tmp_path / "out"
+    proc = _codegen_cli(str(bad), "--out", str(out))
+    assert proc.returncode == 2
+    assert f"{bad}: field 'codegen.functions': 'force_loop' needs a [contact] table" in proc.stderr
+    assert not out.exists()
+    proc = _codegen_cli("--urdf", str(example_robot_urdf("ur5")), "--frame", "tool0", "--name",
+                        "x", "--functions", "dynamics,fly", "--out", str(out))
+    assert proc.returncode == 2
+    assert "--functions: unknown function 'fly'" in proc.stderr
+    assert not out.exists()

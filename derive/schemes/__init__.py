@@ -1,51 +1,62 @@
 """Registry of every function a task can generate (``[codegen] functions``).
 
-Interim adapter (the redesign's step 4 replaces it): each module's (builder, needs) pairs and
-its PORTS table become ``Derivation`` objects; ``NEEDS`` keeps the old precondition tags that
-derive/task.py still interprets.
+``DERIVATIONS`` maps each name to its ``Derivation`` (derive/ports.py): the builder, the module
+it is derived in and its precondition ``requires(task)``. ``check_task(task)`` is the one check
+of a task's function list against the registry (known names, each once, each precondition); the
+CLI calls it right after loading a task, and ``codegen.generate`` calls the preconditions again.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-import casadi as cs
-
 from .. import robot
-from ..ports import Derivation, Derived, Port
+from ..errors import TaskError
+from ..ports import Derivation
 from . import constraint_surface, general_contact, multifinger, unknown_environment
 
 if TYPE_CHECKING:
     from ..task import Task
 
 
-def _documented(builder: Callable[[Task], cs.Function], ports: Mapping[str, Port]
-                ) -> Callable[[Task], Derived]:
-    def build(task: Task) -> Derived:
-        fn = builder(task)
-        names = list(fn.name_in()) + list(fn.name_out())
-        missing = [n for n in names if n not in ports]
-        if missing:
-            raise KeyError(f"{fn.name()}: ports {missing} have no documentation")
-        return Derived(fn, {n: ports[n] for n in names})
-    return build
+class Registry(dict[str, Derivation]):
+    """Name -> Derivation; looking up an unknown name raises ``TaskError`` naming the task key
+    (so that ``generate`` on an unchecked task fails before deriving anything)."""
+
+    def __missing__(self, name: str) -> Derivation:
+        raise TaskError(f"field 'codegen.functions': unknown function '{name}' "
+                        f"(known: {sorted(self)})")
 
 
-DERIVATIONS: dict[str, Derivation] = {}
-NEEDS: dict[str, str | None] = {}
-def _robot_only(builder: Callable[..., cs.Function]) -> Callable[[Task], cs.Function]:
-    return lambda task: builder(task.robot)
+def _registry(*groups: Iterable[Derivation]) -> Registry:
+    registry = Registry()
+    for group in groups:
+        for d in group:
+            if d.name in registry:
+                raise ValueError(f"two derivations are named '{d.name}' "
+                                 f"({registry[d.name].module}, {d.module})")
+            registry[d.name] = d
+    return registry
 
 
-for _name, _builder in robot.DERIVATIONS.items():
-    DERIVATIONS[_name] = Derivation(
-        _name, _documented(_robot_only(_builder), robot.PORTS), robot.__name__)
-    NEEDS[_name] = None
-for _module in (general_contact, unknown_environment, constraint_surface, multifinger):
-    for _name, (_builder, _needs) in _module.DERIVATIONS.items():
-        DERIVATIONS[_name] = Derivation(_name, _documented(_builder, _module.PORTS),
-                                        _module.__name__)
-        NEEDS[_name] = _needs
+DERIVATIONS: dict[str, Derivation] = _registry(
+    robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
+    constraint_surface.DERIVATIONS, multifinger.DERIVATIONS)
 
-__all__ = ["DERIVATIONS", "NEEDS", "Derivation"]
+
+def check_task(task: Task) -> tuple[Derivation, ...]:
+    """The derivations of ``task.functions``, in order, once each name is known, listed once
+    (at least one) and each precondition holds; otherwise ``TaskError`` naming the task file
+    and 'codegen.functions' (or "--functions" for a command-line task)."""
+    what = task.functions_field
+    for fn in task.functions:
+        if fn not in DERIVATIONS:
+            raise TaskError(f"{what}: unknown function '{fn}' (known: {sorted(DERIVATIONS)})")
+        DERIVATIONS[fn].requires(task)
+    if len(set(task.functions)) != len(task.functions) or not task.functions:
+        raise TaskError(f"{what}: list each function once, at least one")
+    return tuple(DERIVATIONS[fn] for fn in task.functions)
+
+
+__all__ = ["DERIVATIONS", "Derivation", "Registry", "check_task"]

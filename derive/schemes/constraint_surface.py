@@ -20,22 +20,24 @@ f_c = P^T w (P: [v; w] = P Xdot), w = f_c for m = 3.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from ..errors import TaskError
 from ..linalg import Cholesky, householder_complement, min_ratio
-from ..ports import Port
-from ..robot import PORTS as ROBOT_PORTS
+from ..ports import Derivation, Derived, Port, Signature
 from ..robot import (
+    LWA,
+    PORT_Q,
+    PORT_Q_DOT,
     SymbolicRobot,
-    make_function,
-    robot_symbols,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
 )
-from ..surfaces import SurfaceSpec, matrix_to_casadi, to_casadi
+from ..surfaces import SPACES, SurfaceSpec, matrix_to_casadi, to_casadi
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -47,6 +49,69 @@ def surface_spec(task: Task) -> SurfaceSpec:
     if task.surface is None:
         raise ValueError(f"task '{task.name}' has no [surface] table")
     return task.surface
+
+
+def requires_surface_square_jacobian(fn: str) -> Callable[[Task], None]:
+    """The precondition of ``fn``: a [surface] table, and a robot with nv = m joints so that
+    J = dX/dq is square (001 Sec. 2)."""
+    def requires(task: Task) -> None:
+        if task.surface is None:
+            raise TaskError(f"{task.functions_field}: '{fn}' needs a [surface] table")
+        nv, space = task.robot.nv, task.surface.space
+        if nv != SPACES[space]:
+            raise TaskError(f"{task.functions_field}: '{fn}' needs a square J: the robot has "
+                            f"nv = {nv} joints, the surface's space '{space}' has "
+                            f"m = {SPACES[space]} (001 Sec. 2)")
+    return requires
+
+
+# --- ports ------------------------------------------------------------------------------------
+
+# u has the task's own parameters ([surface] parameters): lengths and angles.
+def _per_u(rate: str = "") -> str:
+    return f"per surface parameter: m{rate} for a length, rad{rate} for an angle"
+
+
+_U = _per_u()
+_X = "world position and roll-pitch-yaw angles (X coordinates)"
+PORT_U = Port(_U, "u", "X = φ(u), (1), 001", "surface parameters (r)",
+              frame="surface parameters")
+PORT_U_DOT = Port(_per_u("/s"), "u̇", "Ẋ = J_r u̇, (2), 001", "surface parameter rates (r)",
+                  frame="surface parameters")
+PORT_U_GUESS = Port(_U, "u₀", "(1), 001", "initial guess of the Gauss-Newton solve of "
+                    "phi(u) = X (e.g. the previous tick's u)", frame="surface parameters")
+PORT_X = Port("m, rad", "X", "(3), 001", "measured pose [x; gamma] (or position)", frame=_X)
+PORT_RESIDUAL = Port("m, rad", "|X − φ(u)|", "(1), 001", "distance of the measured pose from "
+                     "the surface at the recovered u", frame="norm in " + _X)
+PORT_LAMBDA = Port("N, N m", "λ", "f_c = B λ, (8), 001", "contact force parameters, "
+                   "f_c = B lambda", frame="coordinates on the columns of B")
+PORT_U_D = Port(_U, "u_d", "e_r = u_d − u, (16), 001", "desired surface parameters",
+                frame="surface parameters")
+PORT_U_DOT_D = Port(_per_u("/s"), "u̇_d", "(16), 001", "desired parameter rates",
+                    frame="surface parameters")
+PORT_U_DDOT_D = Port(_per_u("/s^2"), "ü_d", "(16), 001", "desired parameter accelerations",
+                     frame="surface parameters")
+PORT_LAMBDA_D = Port("N, N m", "λ_d", "e_f = λ_d − λ, (20), 001", "desired contact force "
+                     "parameters", frame="coordinates on the columns of B")
+PORT_Z = Port("N s", "∫e_f", "z⁺ = z + Δt e_f, (20), 001", "force-error integrator state",
+              frame="coordinates on the columns of B")
+PORT_Z_NEXT = Port("N s", "∫e_f⁺", "z⁺ = z + Δt e_f, (20), 001", "integrator state after this "
+                   "tick", frame="coordinates on the columns of B")
+PORT_K_P = Port("1/s^2", "k_p", "ë_r + k_v ė_r + k_p e_r = 0, (19), 001", "position gain, "
+                "s^2 + k_v s + k_p Hurwitz", checks=("positive",))
+PORT_K_V = Port("1/s", "k_v", "ë_r + k_v ė_r + k_p e_r = 0, (19), 001", "velocity gain",
+                checks=("positive",))
+PORT_K_F = Port("1/s", "k_f", "e_f + k_f ∫e_f = 0, (23), 001", "force integral gain, > 0",
+                checks=("positive",))
+PORT_DT = Port("s", "Δt", "z⁺ = z + Δt e_f, (20), 001", "sample time", checks=("positive",))
+PORT_E_R = Port(_U, "e_r", "e_r = u_d − u, (16), 001", "u_d - u", frame="surface parameters")
+PORT_E_F = Port("N, N m", "e_f", "e_f = λ_d − λ, (20), 001", "lambda_d - lambda",
+                frame="coordinates on the columns of B")
+PORT_TAU = Port("N m|N", "τ", "(24), 001", "joint torque command")
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
+                        "the factorized matrices", "smallest relative Cholesky pivot (J J^T, "
+                        "J_r^T J_r, B^T B); below the threshold the call returns "
+                        "STATUS_SINGULAR", checks=("pivot",))
 
 
 class _Pose:
@@ -87,7 +152,9 @@ def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.
     u <- u + (J_r^T J_r)^-1 J_r^T (X - phi(u)) from ``u_guess``."""
     if spec.inverse is not None:
         return cs.vertcat(*[to_casadi(e, spec.X, X) for e in spec.inverse])
-    assert u_guess is not None
+    if u_guess is None:
+        raise ValueError("the surface has no closed-form inverse: the Gauss-Newton solve of "
+                         "phi(u) = X needs the input u_guess")
     u = u_guess
     f = cs.Function("phi_Jr", [u_guess],
                     [matrix_to_casadi(spec.phi, spec.u, u_guess),
@@ -108,35 +175,51 @@ def measure_coordinates(spec: SurfaceSpec, X: cs.SX, X_dot: cs.SX, u_guess: cs.S
     return u, K.solve(cs.mtimes(J_r.T, X_dot)), phi, K.pivot_ratio
 
 
-def guess_input(task: Task) -> tuple[dict[str, cs.SX], cs.SX | None]:
-    spec = surface_spec(task)
+def guess_input(sig: Signature, spec: SurfaceSpec) -> cs.SX | None:
+    """The input u_guess (r), declared on ``sig``, where the surface has no closed-form
+    inverse (``solve_coordinates`` then iterates from it); None where it has one."""
     if spec.inverse is not None:
-        return {}, None
-    u_guess = cs.SX.sym("u_guess", spec.r)
-    return {"u_guess": u_guess}, u_guess
+        return None
+    return sig.input("u_guess", spec.r, PORT_U_GUESS)
 
 
-def surface_function(task: Task) -> cs.Function:
+def build_surface(task: Task) -> Derived:
     """surface(u[r], u_dot[r]) -> (phi[m], J_r[m x r], J_r_dot_u_dot[m], B[m x (m - r)]),
     Eqs. (1), (2), (7), (8)."""
     spec = surface_spec(task)
-    u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
+    sig = Signature("surface")
+    u = sig.input("u", spec.r, PORT_U)
+    u_dot = sig.input("u_dot", spec.r, PORT_U_DOT)
     phi, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
-    return make_function("surface", {"u": u, "u_dot": u_dot},
-                         {"phi": phi, "J_r": J_r, "J_r_dot_u_dot": J_r_dot_u_dot, "B": B})
+    sig.output("phi", phi, Port("m, rad", "φ(u)", "X = φ(u), (1), 001", "pose (or position) "
+                                "on the surface", frame=_X))
+    sig.output("J_r", J_r, Port("entry (i, j): unit of X_i (m, rad) per unit of u_j", "J_r",
+                                "J_r = ∂φ/∂u, (2), 001", "surface Jacobian dphi/du (m x r)",
+                                frame="rows: " + _X + "; columns: surface parameters"))
+    sig.output("J_r_dot_u_dot", J_r_dot_u_dot,
+               Port("m/s^2, rad/s^2", "J̇_r u̇", "Ẍ = J_r ü + J̇_r u̇, (2), 001",
+                    "time derivative of J_r times u_dot", frame=_X))
+    sig.output("B", B, Port("1", "B", "J_rᵀ B = 0, (7), 001", "normal matrix: J_r^T B = 0, "
+                            "unit columns", frame="rows: X-dual coordinates (force, moments "
+                            "about the roll-pitch-yaw axes)"))
+    return sig.function()
 
 
-def surface_coordinates_function(task: Task) -> cs.Function:
+def build_surface_coordinates(task: Task) -> Derived:
     """surface_coordinates(q, q_dot[, u_guess]) -> (u, u_dot, X, residual): u(X(q)),
     u' = (J_r^T J_r)^-1 J_r^T J q' and |X - phi(u)| (0 on the surface)."""
     spec = surface_spec(task)
-    q, q_dot = robot_symbols(task.robot, "q", "q_dot")
+    sig = Signature("surface_coordinates")
+    q = sig.input("q", task.robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
+    u_guess = guess_input(sig, spec)
     pose = _Pose(task, q, q_dot)
-    extra, u_guess = guess_input(task)
     u, u_dot, phi, _ = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
-    return make_function("surface_coordinates", {"q": q, "q_dot": q_dot, **extra},
-                         {"u": u, "u_dot": u_dot, "X": pose.X,
-                          "residual": cs.norm_2(pose.X - phi)})
+    sig.output("u", u, PORT_U)
+    sig.output("u_dot", u_dot, PORT_U_DOT)
+    sig.output("X", pose.X, PORT_X)
+    sig.output("residual", cs.norm_2(pose.X - phi), PORT_RESIDUAL)
+    return sig.function()
 
 
 def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.SX):
@@ -156,23 +239,33 @@ def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.S
     return M, H, N_cal, B, JJt.pivot_ratio
 
 
-def surface_dynamics_function(task: Task) -> cs.Function:
+def build_surface_dynamics(task: Task) -> Derived:
     """surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda): Eqs. (13)-(15),
     M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m system)."""
     spec = surface_spec(task)
-    q, q_dot = robot_symbols(task.robot, "q", "q_dot")
-    u, u_dot = cs.SX.sym("u", spec.r), cs.SX.sym("u_dot", spec.r)
-    tau = cs.SX.sym("tau", task.robot.nv)
+    sig = Signature("surface_dynamics")
+    q = sig.input("q", task.robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
+    u = sig.input("u", spec.r, PORT_U)
+    u_dot = sig.input("u_dot", spec.r, PORT_U_DOT)
+    tau = sig.input("tau", task.robot.nv, Port("N m|N", "τ", "M H ü + 𝒩 = τ − Jᵀ B λ, (15), 001",
+                                               "joint torque applied"))
     pose = _Pose(task, q, q_dot)
     M, H, N_cal, B, _ = _dynamics_terms(task, pose, q_dot, u, u_dot)
     A = cs.horzcat(cs.mtimes(M, H), cs.mtimes(pose.J.T, B))
     x = cs.solve(A, tau - N_cal)
-    return make_function("surface_dynamics",
-                         {"q": q, "q_dot": q_dot, "u": u, "u_dot": u_dot, "tau": tau},
-                         {"H": H, "N_cal": N_cal, "u_ddot": x[:spec.r], "lambda": x[spec.r:]})
+    sig.output("H", H, Port("entry (i, j): unit of q_i (rad|m) per unit of u_j", "H",
+                            "H = J⁻¹ J_r, (14), 001", "J^-1 J_r (nv x r)",
+                            frame="columns: surface parameters"))
+    sig.output("N_cal", N_cal, Port("N m|N", "𝒩", "(13), 001", "M J^-1 (Jr_dot u_dot - "
+                                    "J_dot q_dot) + N"))
+    sig.output("u_ddot", x[:spec.r], Port(_per_u("/s^2"), "ü", "(15), 001", "surface "
+                                          "parameter accelerations", frame="surface parameters"))
+    sig.output("lambda", x[spec.r:], PORT_LAMBDA)
+    return sig.function()
 
 
-def cole_control_function(task: Task) -> cs.Function:
+def build_cole_control(task: Task) -> Derived:
     """cole_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
     k_f, dt)
     -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio): Theorem 3, Eq. (24),
@@ -186,12 +279,23 @@ def cole_control_function(task: Task) -> cs.Function:
     spec = surface_spec(task)
     robot = task.robot
     r, k = spec.r, spec.m - spec.r
-    q, q_dot = robot_symbols(robot, "q", "q_dot")
-    extra, u_guess = guess_input(task)
-    u_d, u_dot_d, u_ddot_d = (cs.SX.sym(n, r) for n in ("u_d", "u_dot_d", "u_ddot_d"))
-    lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
-    f_meas = cs.SX.sym("f_meas", 6 if spec.space == "pose" else 3)
-    k_p, k_v, k_f, dt = (cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt"))
+    sig = Signature("cole_control")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    u_guess = guess_input(sig, spec)
+    u_d = sig.input("u_d", r, PORT_U_D)
+    u_dot_d = sig.input("u_dot_d", r, PORT_U_DOT_D)
+    u_ddot_d = sig.input("u_ddot_d", r, PORT_U_DDOT_D)
+    lambda_d = sig.input("lambda_d", k, PORT_LAMBDA_D)
+    f_meas = sig.input("f_meas", 6 if spec.space == "pose" else 3,
+                       Port("N, N m", "w", "f_c = Pᵀ w, (8), 001", "measured wrench (force for "
+                            "m = 3) applied by the robot to the surface, LWA at the "
+                            "operational frame", frame=LWA))
+    z = sig.input("z", k, PORT_Z)
+    k_p = sig.input("k_p", 1, PORT_K_P)
+    k_v = sig.input("k_v", 1, PORT_K_V)
+    k_f = sig.input("k_f", 1, PORT_K_F)
+    dt = sig.input("dt", 1, PORT_DT)
     pose = _Pose(task, q, q_dot)
     u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
     M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)
@@ -202,59 +306,24 @@ def cole_control_function(task: Task) -> cs.Function:
     z_next = z + dt * e_f
     tau = (cs.mtimes(M, cs.mtimes(H, u_ddot_d + k_v * e_rd + k_p * e_r)) + N_cal
            + cs.mtimes(pose.J.T, cs.mtimes(B, lambda_d + k_f * z_next)))
-    return make_function(
-        "cole_control",
-        {"q": q, "q_dot": q_dot, **extra, "u_d": u_d, "u_dot_d": u_dot_d, "u_ddot_d": u_ddot_d,
-         "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,
-         "dt": dt},
-        {"tau": tau, "u": u, "u_dot": u_dot, "lambda": lam, "e_r": e_r, "e_f": e_f,
-         "z_next": z_next, "residual": cs.norm_2(pose.X - phi),
-         "pivot_ratio": min_ratio(pivot, pivot_u, BtB.pivot_ratio)},
-    )
+    sig.output("tau", tau, PORT_TAU)
+    sig.output("u", u, PORT_U)
+    sig.output("u_dot", u_dot, PORT_U_DOT)
+    sig.output("lambda", lam, PORT_LAMBDA)
+    sig.output("e_r", e_r, PORT_E_R)
+    sig.output("e_f", e_f, PORT_E_F)
+    sig.output("z_next", z_next, PORT_Z_NEXT)
+    sig.output("residual", cs.norm_2(pose.X - phi), PORT_RESIDUAL)
+    sig.output("pivot_ratio", min_ratio(pivot, pivot_u, BtB.pivot_ratio), PORT_PIVOT_RATIO)
+    return sig.function()
 
 
-DERIVATIONS = {
-    "surface": (surface_function, "surface"),
-    "surface_coordinates": (surface_coordinates_function, "surface"),
-    "surface_dynamics": (surface_dynamics_function, "surface"),
-    "cole_control": (cole_control_function, "surface"),
-}
-
-PORTS = {
-    "q": ROBOT_PORTS["q"],
-    "q_dot": ROBOT_PORTS["q_dot"],
-    "u": Port("various", "u", "(1), 001", "surface parameters (r)"),
-    "u_dot": Port("various", "u̇", "(2), 001", "surface parameter rates (r)"),
-    "u_guess": Port("various", "u₀", "(1), 001", "initial guess of the Gauss-Newton solve "
-                    "of phi(u) = X (e.g. the previous tick's u)"),
-    "u_ddot": Port("various", "ü", "(15), 001", "surface parameter accelerations"),
-    "phi": Port("m, rad", "φ(u)", "(1), 001", "pose (or position) on the surface"),
-    "J_r": Port("various", "J_r", "(2), 001", "surface Jacobian dphi/du (m x r)"),
-    "J_r_dot_u_dot": Port("various", "J̇_r u̇", "(2), 001", "time derivative of J_r times u_dot"),
-    "B": Port("1", "B", "(7), 001", "normal matrix: J_r^T B = 0, unit columns"),
-    "X": Port("m, rad", "X", "(3), 001", "measured pose [x; gamma] (or position)"),
-    "residual": Port("m, rad", "|X − φ(u)|", "(1), 001", "distance of the measured pose "
-                     "from the surface at the recovered u"),
-    "tau": Port("N m|N", "τ", "(24), 001", "joint torque command"),
-    "H": Port("various", "H", "(14), 001", "J^-1 J_r (nv x r)"),
-    "N_cal": Port("N m|N", "𝒩", "(13), 001", "M J^-1 (Jr_dot u_dot - J_dot q_dot) + N"),
-    "lambda": Port("N, N m", "λ", "(8), 001", "contact force parameters, f_c = B lambda"),
-    "u_d": Port("various", "u_d", "(16), 001", "desired surface parameters"),
-    "u_dot_d": Port("various", "u̇_d", "(16), 001", "desired parameter rates"),
-    "u_ddot_d": Port("various", "ü_d", "(16), 001", "desired parameter accelerations"),
-    "lambda_d": Port("N, N m", "λ_d", "(20), 001", "desired contact force parameters"),
-    "f_meas": Port("N, N m", "w", "(8), 001", "measured wrench (force for m = 3) applied by "
-                   "the robot to the surface, LWA at the operational frame"),
-    "z": Port("N s", "∫e_f", "(20), 001", "force-error integrator state"),
-    "z_next": Port("N s", "∫e_f⁺", "(20), 001", "integrator state after this tick"),
-    "k_p": Port("1/s^2", "k_p", "(16), 001", "position gain, s^2 + k_v s + k_p Hurwitz",
-                checks=("positive",)),
-    "k_v": Port("1/s", "k_v", "(16), 001", "velocity gain", checks=("positive",)),
-    "k_f": Port("1/s", "k_f", "(20), 001", "force integral gain, > 0", checks=("positive",)),
-    "dt": Port("s", "Δt", "", "sample time", checks=("positive",)),
-    "e_r": Port("various", "e_r", "(16), 001", "u_d - u"),
-    "e_f": Port("N, N m", "e_f", "(20), 001", "lambda_d - lambda"),
-    "pivot_ratio": Port("1", "", "", "smallest relative Cholesky pivot (J J^T, J_r^T J_r, "
-                        "B^T B); below the threshold the call returns STATUS_SINGULAR",
-                        checks=("pivot",)),
-}
+DERIVATIONS = (
+    Derivation("surface", build_surface, __name__, requires_surface_square_jacobian("surface")),
+    Derivation("surface_coordinates", build_surface_coordinates, __name__,
+               requires_surface_square_jacobian("surface_coordinates")),
+    Derivation("surface_dynamics", build_surface_dynamics, __name__,
+               requires_surface_square_jacobian("surface_dynamics")),
+    Derivation("cole_control", build_cole_control, __name__,
+               requires_surface_square_jacobian("cole_control")),
+)

@@ -34,24 +34,45 @@ largest distance between a fingertip and its contact point (slip or a wrong mode
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import casadi as cs
 import numpy as np
 
+from ..errors import TaskError
 from ..linalg import Cholesky, min_ratio
-from ..ports import Port
+from ..ports import Derivation, Derived, Port, Signature
 from ..robot import (
+    PORT_Q,
+    PORT_Q_DOT,
     SymbolicRobot,
-    make_function,
-    robot_symbols,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
 )
 from ..spatial import skew
-from .constraint_surface import PORTS as SURFACE_PORTS
-from .constraint_surface import guess_input, measure_coordinates, surface_spec, surface_terms
+from .constraint_surface import (
+    PORT_DT,
+    PORT_E_F,
+    PORT_E_R,
+    PORT_K_F,
+    PORT_K_P,
+    PORT_K_V,
+    PORT_LAMBDA,
+    PORT_LAMBDA_D,
+    PORT_U,
+    PORT_U_D,
+    PORT_U_DDOT_D,
+    PORT_U_DOT,
+    PORT_U_DOT_D,
+    PORT_Z,
+    PORT_Z_NEXT,
+    guess_input,
+    measure_coordinates,
+    surface_spec,
+    surface_terms,
+)
 
 if TYPE_CHECKING:
     from ..grasp import GraspSpec
@@ -64,6 +85,39 @@ def _grasp(task: Task) -> GraspSpec:
     if task.grasp is None:
         raise ValueError(f"task '{task.name}' has no [grasp] table")
     return task.grasp
+
+
+def requires_grasp(fn: str) -> Callable[[Task], None]:
+    """The precondition of ``fn``: a [grasp] table with at least three fingertips (the object's
+    pose is measured from three of them) and a [surface] with space = "pose"."""
+    def requires(task: Task) -> None:
+        if task.surface is None or task.grasp is None or task.surface.space != "pose":
+            raise TaskError(f"{task.functions_field}: '{fn}' needs a [grasp] table and a "
+                            "[surface] with space = \"pose\"")
+        if task.grasp.fingers < 3:
+            raise TaskError(f"{task.functions_field}: '{fn}' measures the object from three "
+                            f"fingertips; the grasp has {task.grasp.fingers}")
+    return requires
+
+
+# --- ports ------------------------------------------------------------------------------------
+
+_OBJECT = "world axes, at the object's centre of mass"
+_FINGERTIPS = "world axes, 3 rows per fingertip"
+PORT_GRASP_RESIDUAL = Port("m", "max_i |p_i − x_o − R c_i|", "rigid grasp: p_i = x_o + R c_i",
+                           "largest fingertip-to-contact-point distance of the rigid-grasp fit",
+                           frame="world")
+PORT_F_MEAS = Port("N, N m", "w", "f_c = Pᵀ w, (36), 001", "measured wrench the tool applies "
+                   "to the surface, LWA at p_o", frame="LOCAL_WORLD_ALIGNED at the tool point "
+                   "p_o, linear first")
+PORT_TAU = Port("N m|N", "τ", "τ = M q̈_w + N + Jᵀ f_c, (45), 001", "joint torque command")
+PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ B (λ_d + k_f z⁺)) + s f_sq, "
+                "(39), (45), 001", "commanded fingertip forces on the object (3m)",
+                frame=_FINGERTIPS)
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
+                        "the factorized matrices", "smallest relative Cholesky pivot (G G^T, "
+                        "J J^T, J_r^T J_r, B^T B); below the threshold the call returns "
+                        "STATUS_SINGULAR", checks=("pivot",))
 
 
 def _triad(a1: cs.SX, a2: cs.SX) -> cs.SX:
@@ -125,16 +179,34 @@ def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs
     return u, u_dot, pivot
 
 
-def grasp_function(task: Task) -> cs.Function:
+def build_grasp(task: Task) -> Derived:
     """grasp(q, q_dot[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual):
     Eqs. (28)-(32) at the measured hand state."""
-    q, q_dot = robot_symbols(task.robot, "q", "q_dot")
-    extra, u_guess = guess_input(task)
+    sig = Signature("grasp")
+    q = sig.input("q", task.robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
+    u_guess = guess_input(sig, surface_spec(task))
     g = _Grasp(task, q, q_dot)
     u, u_dot, _ = _measured_u(task, g, u_guess)
-    return make_function("grasp", {"q": q, "q_dot": q_dot, **extra},
-                         {"G": g.G, "U_bar": g.U_bar, "J_hand": g.J, "X_s": g.X_s, "Y": g.Y,
-                          "u": u, "u_dot": u_dot, "grasp_residual": g.residual})
+    sig.output("G", g.G, Port("1, m", "G", "G f_c = object wrench, (30), 001", "grasp matrix "
+                              "(6 x 3m): object wrench at the centre of mass = G f_c",
+                              frame="rows: " + _OBJECT + ", linear first; columns: "
+                              + _FINGERTIPS))
+    sig.output("U_bar", g.U_bar, Port("1, m", "P⁻¹U", "Ẋ_s = Ū Y, (28), 001",
+                                      "Xdot_s = U_bar Y", frame="from Y (" + _OBJECT
+                                      + ") to Xdot_s (world position, roll-pitch-yaw rates)"))
+    sig.output("J_hand", g.J, Port("m/rad", "J", "[ṗ_1; ...; ṗ_m] = J q̇, (32), 001",
+                                   "hand Jacobian (3m x nv), fingertip velocities",
+                                   frame=_FINGERTIPS))
+    sig.output("X_s", g.X_s, Port("m, rad", "X_s", "(25), 001", "pose of the tool frame C_s "
+                                  "(at p_o, object axes), measured from the fingertips",
+                                  frame="world position and roll-pitch-yaw angles"))
+    sig.output("Y", g.Y, Port("m/s, rad/s", "Y", "J q̇ = Gᵀ Y, (28), 001", "object twist "
+                              "[v_o; w] at the centre of mass, world axes", frame=_OBJECT))
+    sig.output("u", u, PORT_U)
+    sig.output("u_dot", u_dot, PORT_U_DOT)
+    sig.output("grasp_residual", g.residual, PORT_GRASP_RESIDUAL)
+    return sig.function()
 
 
 def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX]:
@@ -146,7 +218,7 @@ def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX
     return out
 
 
-def hand_control_function(task: Task) -> cs.Function:
+def build_hand_control(task: Task) -> Derived:
     """hand_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
     k_f, dt,
     mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
@@ -159,13 +231,27 @@ def hand_control_function(task: Task) -> cs.Function:
     spec, grasp = surface_spec(task), _grasp(task)
     robot = task.robot
     r, k = spec.r, spec.m - spec.r
-    q, q_dot = robot_symbols(robot, "q", "q_dot")
-    extra, u_guess = guess_input(task)
-    u_d, u_dot_d, u_ddot_d = (cs.SX.sym(n, r) for n in ("u_d", "u_dot_d", "u_ddot_d"))
-    lambda_d, z = cs.SX.sym("lambda_d", k), cs.SX.sym("z", k)
-    f_meas = cs.SX.sym("f_meas", 6)
-    k_p, k_v, k_f, dt, mu, margin, s_max = (
-        cs.SX.sym(n) for n in ("k_p", "k_v", "k_f", "dt", "mu", "margin", "s_max"))
+    sig = Signature("hand_control")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    u_guess = guess_input(sig, spec)
+    u_d = sig.input("u_d", r, PORT_U_D)
+    u_dot_d = sig.input("u_dot_d", r, PORT_U_DOT_D)
+    u_ddot_d = sig.input("u_ddot_d", r, PORT_U_DDOT_D)
+    lambda_d = sig.input("lambda_d", k, PORT_LAMBDA_D)
+    f_meas = sig.input("f_meas", 6, PORT_F_MEAS)
+    z = sig.input("z", k, PORT_Z)
+    k_p = sig.input("k_p", 1, PORT_K_P)
+    k_v = sig.input("k_v", 1, PORT_K_V)
+    k_f = sig.input("k_f", 1, PORT_K_F)
+    dt = sig.input("dt", 1, PORT_DT)
+    margins_eq = "μ f_n,i − |f_t,i| ≥ margin, Sec. 5.1, 001"
+    mu = sig.input("mu", 1, Port("1", "μ", "|f_t| ≤ μ f_n, Sec. 5.1, 001", "fingertip friction "
+                                 "coefficient", checks=("positive",)))
+    margin = sig.input("margin", 1, Port("N", "", margins_eq, "required friction margin "
+                                         "mu f_n - |f_t| per contact"))
+    s_max = sig.input("s_max", 1, Port("N", "", "0 ≤ s ≤ s_max", "largest internal squeeze "
+                                       "allowed"))
     g = _Grasp(task, q, q_dot)
     u, u_dot, p_u = _measured_u(task, g, u_guess)
     _, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
@@ -197,43 +283,26 @@ def hand_control_function(task: Task) -> cs.Function:
     M = sym.crba()
     N = sym.rnea(q_dot, None, gravity=True, v=g.v)
     tau = cs.mtimes(M, q_ddot) + N + cs.mtimes(g.J.T, f_c)
-    return make_function(
-        "hand_control",
-        {"q": q, "q_dot": q_dot, **extra, "u_d": u_d, "u_dot_d": u_dot_d, "u_ddot_d": u_ddot_d,
-         "lambda_d": lambda_d, "f_meas": f_meas, "z": z, "k_p": k_p, "k_v": k_v, "k_f": k_f,
-         "dt": dt, "mu": mu, "margin": margin, "s_max": s_max},
-        {"tau": tau, "u": u, "u_dot": u_dot, "lambda": lam, "e_r": e_r, "e_f": e_f,
-         "z_next": z_next, "f_c": f_c, "squeeze": hi,
-         "margins": cs.vertcat(*_friction_margins(f_c, g.normals, mu)),
-         "grasp_residual": g.residual,
-         "pivot_ratio": min_ratio(g.GGt.pivot_ratio, JJt.pivot_ratio, p_u, BtB.pivot_ratio)},
-    )
+    sig.output("tau", tau, PORT_TAU)
+    sig.output("u", u, PORT_U)
+    sig.output("u_dot", u_dot, PORT_U_DOT)
+    sig.output("lambda", lam, PORT_LAMBDA)
+    sig.output("e_r", e_r, PORT_E_R)
+    sig.output("e_f", e_f, PORT_E_F)
+    sig.output("z_next", z_next, PORT_Z_NEXT)
+    sig.output("f_c", f_c, PORT_F_C)
+    sig.output("squeeze", hi, Port("N", "s", "f_N = s f_sq, (45), 001", "internal force "
+                                   "magnitude, f_N = s f_sq"))
+    sig.output("margins", cs.vertcat(*_friction_margins(f_c, g.normals, mu)),
+               Port("N", "", margins_eq, "mu f_n - |f_t| per contact for f_c (>= 0: inside "
+                    "the friction cone)", frame="one entry per fingertip"))
+    sig.output("grasp_residual", g.residual, PORT_GRASP_RESIDUAL)
+    sig.output("pivot_ratio", min_ratio(g.GGt.pivot_ratio, JJt.pivot_ratio, p_u,
+                                        BtB.pivot_ratio), PORT_PIVOT_RATIO)
+    return sig.function()
 
 
-DERIVATIONS = {
-    "grasp": (grasp_function, "grasp"),
-    "hand_control": (hand_control_function, "grasp"),
-}
-
-PORTS = {
-    **SURFACE_PORTS,
-    "G": Port("1, m", "G", "(30), 001", "grasp matrix (6 x 3m): object wrench at the centre "
-              "of mass = G f_c"),
-    "U_bar": Port("1, m", "P⁻¹U", "(28), 001", "Xdot_s = U_bar Y"),
-    "J_hand": Port("m/rad", "J", "(32), 001", "hand Jacobian (3m x nv), fingertip velocities"),
-    "X_s": Port("m, rad", "X_s", "(25), 001", "pose of the tool frame C_s (at p_o, object "
-                "axes), measured from the fingertips"),
-    "Y": Port("m/s, rad/s", "Y", "(28), 001", "object twist [v_o; w] at the centre of mass, "
-              "world axes"),
-    "grasp_residual": Port("m", "", "", "largest fingertip-to-contact-point distance of the "
-                           "rigid-grasp fit"),
-    "f_meas": Port("N, N m", "w", "(36), 001", "measured wrench the tool applies to the "
-                   "surface, LWA at p_o"),
-    "mu": Port("1", "μ", "Sec. 5.1, 001", "fingertip friction coefficient", checks=("positive",)),
-    "margin": Port("N", "", "", "required friction margin mu f_n - |f_t| per contact"),
-    "s_max": Port("N", "", "", "largest internal squeeze allowed"),
-    "f_c": Port("N", "f_c", "(39), 001", "commanded fingertip forces on the object (3m)"),
-    "squeeze": Port("N", "s", "(45), 001", "internal force magnitude, f_N = s f_sq"),
-    "margins": Port("N", "", "", "mu f_n - |f_t| per contact for f_c (>= 0: inside the "
-                    "friction cone)"),
-}
+DERIVATIONS = (
+    Derivation("grasp", build_grasp, __name__, requires_grasp("grasp")),
+    Derivation("hand_control", build_hand_control, __name__, requires_grasp("hand_control")),
+)

@@ -20,40 +20,66 @@ maps Phi_ij = T_i^T Phi T_j; back: a = S1 a1 + S2 a2, f = T1 f1 + T2 f2.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import TYPE_CHECKING
 
 import casadi as cs
 
 from ..linalg import Cholesky, min_ratio
-from ..ports import Port
+from ..ports import Derivation, Derived, Port, Signature
 from ..projections import special_basis
-from ..robot import PORTS as ROBOT_PORTS
-from ..robot import SymbolicRobot, make_function, operational_space, robot_symbols
-from .general_contact import PORTS as CONTACT_PORTS
+from ..robot import LWA, PORT_Q, PORT_Q_DOT, PORT_TAU_0, SymbolicRobot, operational_space
+from .general_contact import PORT_PIVOT_RATIO, requires_contact
 
 if TYPE_CHECKING:
     from ..task import Task
 
+_A = "m/s^2, rad/s^2"
+_F = "N, N m"
+_PHI = "1/kg, 1/(kg m^2)"
+# Special-basis coordinates (Table 1) carry the units of the basis columns they pair with:
+_ON_S1 = "per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom"
+_ON_T2_A = "per column of T2: m/s^2 for a force, rad/s^2 for a couple direction"
+_ON_T2_F = "per column of T2: N for a force, N m for a couple direction"
+PORT_S1 = Port("1, 1/m", "S_1 = S^c", "(3), 004", "motion freedoms of the contact (6 x (6-d))",
+               frame=LWA)
+PORT_T2 = Port("1, m", "T_2 = (S^c)^⊥", "Sec. 5, 004", "constraint directions (6 x d), "
+               "S1^T T2 = 0", frame=LWA)
+PORT_PHI_R = Port(_PHI, "Φ^r", "(1), 004", "robot body inverse inertia, SPD (= J M^-1 J^T)",
+                  frame=LWA, checks=("symmetric",))
+PORT_B_R = Port(_A, "b^r", "(1), 004", "robot body bias acceleration", frame=LWA)
+PORT_F_R = Port(_F, "f^r", "(13), 004", "force on the robot body (operational force)",
+                frame=LWA)
+PORT_T1 = Port("1, m", "T_1", "T_1 = Φ⁻¹ S_1 (S_1ᵀ Φ⁻¹ S_1)⁻¹, Sec. 5, 004",
+               "Phi^-1 S1 (S1^T Phi^-1 S1)^-1: force basis with T1^T S1 = 1", frame=LWA)
+PORT_S2 = Port("1, 1/m", "S_2", "S_2 = Φ T_2 (T_2ᵀ Φ T_2)⁻¹, Sec. 5, 004",
+               "Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1", frame=LWA)
 
-def _dims(task: Task) -> tuple[cs.SX, cs.SX]:
+def _dims(task: Task) -> tuple[int, int]:
+    """(6 - d, d): the contact's freedoms and constraints."""
     if task.contact is None:
         raise ValueError(f"task '{task.name}' has no [contact] table")
     d = task.contact.rank
-    return cs.SX.sym("S1", 6, 6 - d), cs.SX.sym("T2", 6, d)
+    return 6 - d, d
 
 
-def special_basis_function(task: Task) -> cs.Function:
+def build_special_basis(task: Task) -> Derived:
     """special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio):
     T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1, S2 = Phi T2 (T2^T Phi T2)^-1 (Sec. 5, 004)."""
-    S1, T2 = _dims(task)
-    Phi = cs.SX.sym("Phi_r", 6, 6)
+    free, d = _dims(task)
+    sig = Signature("special_basis")
+    S1 = sig.input("S1", 6, free, PORT_S1)
+    T2 = sig.input("T2", 6, d, PORT_T2)
+    Phi = sig.input("Phi_r", 6, 6, PORT_PHI_R)
     chol = Cholesky(Phi)
     T1, S2, pivot = special_basis(S1, T2, Phi, chol.solve(S1))
-    return make_function("special_basis", {"S1": S1, "T2": T2, "Phi_r": Phi},
-                         {"T1": T1, "S2": S2, "pivot_ratio": min_ratio(chol.pivot_ratio, pivot)})
+    sig.output("T1", T1, PORT_T1)
+    sig.output("S2", S2, PORT_S2)
+    sig.output("pivot_ratio", min_ratio(chol.pivot_ratio, pivot), PORT_PIVOT_RATIO)
+    return sig.function()
 
 
-def unknown_env_contact_function(task: Task) -> cs.Function:
+def build_unknown_env_contact(task: Task) -> Derived:
     """unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r,
     f_c, pivot_ratio): Eqs. (9), (10), (12) of 004, a_r = S1 a1_r + S2 a2_r, f_c = T2 f2_c
     (f1_c = 0, Eq. 8).
@@ -61,9 +87,20 @@ def unknown_env_contact_function(task: Task) -> cs.Function:
     f2_c (12) = (Phi22_r + Phi22_e)^-1 (Phi22_r f2_r + b2_r - b2_e - b2_c);
     a1_r (9) = Phi11_r f1_r + b1_r; a2_r (10) = Phi22_r (f2_r - f2_c) + b2_r.
     """
-    S1, T2 = _dims(task)
-    Phi_r, Phi_e = cs.SX.sym("Phi_r", 6, 6), cs.SX.sym("Phi_e", 6, 6)
-    b_r, f_r, b_e, b_c = (cs.SX.sym(n, 6) for n in ("b_r", "f_r", "b_e", "b_c"))
+    free, d = _dims(task)
+    sig = Signature("unknown_env_contact")
+    S1 = sig.input("S1", 6, free, PORT_S1)
+    T2 = sig.input("T2", 6, d, PORT_T2)
+    Phi_r = sig.input("Phi_r", 6, 6, PORT_PHI_R)
+    b_r = sig.input("b_r", 6, PORT_B_R)
+    f_r = sig.input("f_r", 6, PORT_F_R)
+    Phi_e = sig.input("Phi_e", 6, 6, Port(_PHI, "Φ^e", "(2), 004", "environment inverse "
+                                          "inertia, SPSD, any rank", frame=LWA,
+                                          checks=("symmetric",)))
+    b_e = sig.input("b_e", 6, Port(_A, "b^e", "(2), 004", "environment bias acceleration",
+                                   frame=LWA))
+    b_c = sig.input("b_c", 6, Port(_A, "b^c", "(3), 004", "Sdot^c alpha, velocity-product "
+                                   "term of the constraint", frame=LWA))
     chol = Cholesky(Phi_r)
     T1, S2, pivot = special_basis(S1, T2, Phi_r, chol.solve(S1))
     Phi11 = cs.mtimes(T1.T, cs.mtimes(Phi_r, T1))
@@ -75,17 +112,25 @@ def unknown_env_contact_function(task: Task) -> cs.Function:
     f2_c = K.solve(cs.mtimes(Phi22, f2_r) + b2_r - cs.mtimes(T2.T, b_e) - cs.mtimes(T2.T, b_c))
     a1_r = cs.mtimes(Phi11, f1_r) + b1_r
     a2_r = cs.mtimes(Phi22, f2_r - f2_c) + b2_r
-    return make_function(
-        "unknown_env_contact",
-        {"S1": S1, "T2": T2, "Phi_r": Phi_r, "b_r": b_r, "f_r": f_r, "Phi_e": Phi_e,
-         "b_e": b_e, "b_c": b_c},
-        {"a1_r": a1_r, "a2_r": a2_r, "f2_c": f2_c,
-         "a_r": cs.mtimes(S1, a1_r) + cs.mtimes(S2, a2_r), "f_c": cs.mtimes(T2, f2_c),
-         "pivot_ratio": min_ratio(chol.pivot_ratio, pivot, K.pivot_ratio)},
-    )
+    sig.output("a1_r", a1_r, Port(_ON_S1, "a_1^r", "(9), 004",
+                                  "robot acceleration along the freedoms, T1^T a^r",
+                                  frame="coordinates on the columns of S1 (a = S1 a1 + S2 a2)"))
+    sig.output("a2_r", a2_r, Port(_ON_T2_A, "a_2^r", "(10), 004",
+                                  "robot acceleration along the constraints, T2^T a^r",
+                                  frame="coordinates on the columns of S2 (a = S1 a1 + S2 a2)"))
+    sig.output("f2_c", f2_c, Port(_ON_T2_F, "f_2^c", "(12), 004",
+                                  "contact force coordinates, S2^T f^c",
+                                  frame="coordinates on the columns of T2 (f = T1 f1 + T2 f2)"))
+    sig.output("a_r", cs.mtimes(S1, a1_r) + cs.mtimes(S2, a2_r),
+               Port(_A, "a^r", "(1), 004", "robot body acceleration, S1 a1 + S2 a2", frame=LWA))
+    sig.output("f_c", cs.mtimes(T2, f2_c), Port(_F, "f^c", "(12), 004", "contact force, "
+                                                "T2 f2_c", frame=LWA))
+    sig.output("pivot_ratio", min_ratio(chol.pivot_ratio, pivot, K.pivot_ratio),
+               PORT_PIVOT_RATIO)
+    return sig.function()
 
 
-def unknown_env_control_function(task: Task) -> cs.Function:
+def build_unknown_env_control(task: Task) -> Derived:
     """unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2,
     Phi_22_r, pivot_ratio): the control law (13) of 004 for the operational frame,
 
@@ -93,65 +138,45 @@ def unknown_env_control_function(task: Task) -> cs.Function:
     tau = J^T f^r + (1 - J^T Jbar^T) tau_0. u_m (6 - d) commands a1^r = T1^T a^r, u_f (d)
     commands f2^c + (Phi_22^r)^-1 a2^r; no environment quantity enters.
     """
-    S1, T2 = _dims(task)
+    free, d = _dims(task)
     robot = task.robot
-    q, q_dot = robot_symbols(robot, "q", "q_dot")
-    d = T2.shape[1]
-    u_m, u_f = cs.SX.sym("u_m", 6 - d), cs.SX.sym("u_f", d)
-    tau_0 = cs.SX.sym("tau_0", robot.nv)
+    sig = Signature("unknown_env_control")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    S1 = sig.input("S1", 6, free, PORT_S1)
+    T2 = sig.input("T2", 6, d, PORT_T2)
+    u_m = sig.input("u_m", free, Port(_ON_S1, "u_m", "(13), 004",
+                                      "motion control signal (6-d): commands a1^r",
+                                      frame="coordinates on the columns of S1"))
+    u_f = sig.input("u_f", d, Port(_ON_T2_F, "u_f", "(13), 004",
+                                   "force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r",
+                                   frame="coordinates on the columns of T2"))
+    tau_0 = sig.input("tau_0", robot.nv, PORT_TAU_0)
     osp = operational_space(SymbolicRobot(robot, q), q_dot)
     T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
     f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
-    tau = osp.torque(f_r, tau_0)
-    return make_function(
-        "unknown_env_control",
-        {"q": q, "q_dot": q_dot, "S1": S1, "T2": T2, "u_m": u_m, "u_f": u_f, "tau_0": tau_0},
-        {"tau": tau, "f_r": f_r, "Phi_r": osp.Lambda_inv,
-         "b_r": -osp.bias, "T1": T1, "S2": S2,
-         "Phi_22_r": cs.mtimes(T2.T, cs.mtimes(osp.Lambda_inv, T2)),
-         "pivot_ratio": min_ratio(osp.pivot_ratio, pivot)},
-    )
+    sig.output("tau", osp.torque(f_r, tau_0),
+               Port("N m|N", "τ", "τ = Jᵀ f^r + (1 − Jᵀ J̄ᵀ) τ_0, (13), 004",
+                    "joint torque command"))
+    sig.output("f_r", f_r, PORT_F_R)
+    sig.output("Phi_r", osp.Lambda_inv, dataclasses.replace(PORT_PHI_R, checks=()))
+    sig.output("b_r", -osp.bias, PORT_B_R)
+    sig.output("T1", T1, PORT_T1)
+    sig.output("S2", S2, PORT_S2)
+    sig.output("Phi_22_r", cs.mtimes(T2.T, cs.mtimes(osp.Lambda_inv, T2)),
+               Port("per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a "
+                    "couple), 1/(kg m^2) (two couples)", "Φ_22^r",
+                    "(15), 004", "T2^T Phi^r T2 (d x d)",
+                    frame="coordinates on the columns of T2"))
+    sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, pivot), PORT_PIVOT_RATIO)
+    return sig.function()
 
 
-DERIVATIONS = {
-    "special_basis": (special_basis_function, "any"),
-    "unknown_env_contact": (unknown_env_contact_function, "any"),
-    "unknown_env_control": (unknown_env_control_function, "any"),
-}
-
-_A = "m/s^2, rad/s^2"
-_F = "N, N m"
-_PHI = "1/kg, 1/(kg m^2)"
-PORTS = {
-    "q": ROBOT_PORTS["q"],
-    "q_dot": ROBOT_PORTS["q_dot"],
-    "S1": Port("1, 1/m", "S_1 = S^c", "(3), 004", "motion freedoms of the contact (6 x (6-d))"),
-    "T2": Port("1, m", "T_2 = (S^c)^⊥", "Sec. 5, 004", "constraint directions (6 x d), "
-               "S1^T T2 = 0"),
-    "T1": Port("various", "T_1", "Sec. 5, 004", "Phi^-1 S1 (S1^T Phi^-1 S1)^-1"),
-    "S2": Port("various", "S_2", "Sec. 5, 004", "Phi T2 (T2^T Phi T2)^-1"),
-    "Phi_r": Port(_PHI, "Φ^r", "(1), 004", "robot body inverse inertia, SPD (= J M^-1 J^T)",
-                  checks=("symmetric",)),
-    "b_r": Port(_A, "b^r", "(1), 004", "robot body bias acceleration"),
-    "f_r": Port(_F, "f^r", "(13), 004", "force on the robot body (operational force)"),
-    "Phi_e": Port(_PHI, "Φ^e", "(2), 004", "environment inverse inertia, SPSD, any rank",
-                  checks=("symmetric",)),
-    "b_e": Port(_A, "b^e", "(2), 004", "environment bias acceleration"),
-    "b_c": Port(_A, "b^c", "(3), 004", "Sdot^c alpha, velocity-product term of the "
-                "constraint"),
-    "a1_r": Port("various", "a_1^r", "(9), 004", "robot acceleration along the freedoms, "
-                 "T1^T a^r"),
-    "a2_r": Port("various", "a_2^r", "(10), 004", "robot acceleration along the "
-                 "constraints, T2^T a^r"),
-    "f2_c": Port("various", "f_2^c", "(12), 004", "contact force coordinates, S2^T f^c"),
-    "a_r": Port(_A, "a^r", "(1), 004", "robot body acceleration, S1 a1 + S2 a2"),
-    "f_c": Port(_F, "f^c", "(12), 004", "contact force, T2 f2_c"),
-    "u_m": Port("various", "u_m", "(13), 004", "motion control signal (6-d): commands a1^r"),
-    "u_f": Port("various", "u_f", "(13), 004", "force control signal (d): commands "
-                "f2^c + (Phi22^r)^-1 a2^r"),
-    "tau_0": CONTACT_PORTS["tau_0"],
-    "tau": Port("N m|N", "τ", "", "joint torque command"),
-    "Phi_22_r": Port("various", "Φ_22^r", "(15), 004", "T2^T Phi^r T2 (d x d)"),
-    "pivot_ratio": Port("1", "", "", "smallest relative Cholesky pivot; below the threshold "
-                        "the call returns STATUS_SINGULAR", checks=("pivot",)),
-}
+DERIVATIONS = (
+    Derivation("special_basis", build_special_basis, __name__,
+               requires_contact("special_basis")),
+    Derivation("unknown_env_contact", build_unknown_env_contact, __name__,
+               requires_contact("unknown_env_contact")),
+    Derivation("unknown_env_control", build_unknown_env_control, __name__,
+               requires_contact("unknown_env_control")),
+)

@@ -130,7 +130,7 @@ typedef struct {
   casadi_real h[2];  /* h[2] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects [N m|N] */
   casadi_real g[2];  /* g[2] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
-  casadi_real J[12];  /* J[6x2] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
+  casadi_real J[12];  /* J[6x2] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1, 1] */
   casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } double_pendulum_dynamics_out;
 typedef struct {
@@ -203,7 +203,7 @@ typedef struct {
   casadi_real q_ddot[2];  /* q_ddot[2] joint acceleration (nv) [rad/s^2|m/s^2] */
 } double_pendulum_regressor_in;
 typedef struct {
-  casadi_real Y[40];  /* Y[2x20] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [various] */
+  casadi_real Y[40];  /* Y[2x20] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [(N m|N)/kg, (N m|N)/(kg m), (N m|N)/(kg m^2) for the columns m, m c, I of each body] */
 } double_pendulum_regressor_out;
 typedef struct {
   const casadi_real* arg[double_pendulum_regressor_SZ_ARG];

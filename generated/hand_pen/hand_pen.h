@@ -112,7 +112,7 @@ typedef struct {
   casadi_real h[9];  /* h[9] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects [N m|N] */
   casadi_real g[9];  /* g[9] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
-  casadi_real J[54];  /* J[6x9] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
+  casadi_real J[54];  /* J[6x9] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1, 1] */
   casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } hand_pen_dynamics_out;
 typedef struct {
@@ -141,8 +141,8 @@ typedef struct {
   casadi_real J_hand[81];  /* J_hand[9x9] hand Jacobian (3m x nv), fingertip velocities [m/rad] */
   casadi_real X_s[6];  /* X_s[6] pose of the tool frame C_s (at p_o, object axes), measured from the fingertips [m, rad] */
   casadi_real Y[6];  /* Y[6] object twist [v_o; w] at the centre of mass, world axes [m/s, rad/s] */
-  casadi_real u[5];  /* u[5] surface parameters (r) [various] */
-  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
+  casadi_real u[5];  /* u[5] surface parameters (r) [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [per surface parameter: m/s for a length, rad/s for an angle] */
   casadi_real grasp_residual[1];  /* grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit [m] */
 } hand_pen_grasp_out;
 typedef struct {
@@ -164,9 +164,9 @@ size_t hand_pen_grasp_sizeof(int which);
 typedef struct {
   casadi_real q[9];  /* q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real q_dot[9];  /* q_dot[9] joint velocity (nv) [rad/s|m/s] */
-  casadi_real u_d[5];  /* u_d[5] desired surface parameters [various] */
-  casadi_real u_dot_d[5];  /* u_dot_d[5] desired parameter rates [various] */
-  casadi_real u_ddot_d[5];  /* u_ddot_d[5] desired parameter accelerations [various] */
+  casadi_real u_d[5];  /* u_d[5] desired surface parameters [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot_d[5];  /* u_dot_d[5] desired parameter rates [per surface parameter: m/s for a length, rad/s for an angle] */
+  casadi_real u_ddot_d[5];  /* u_ddot_d[5] desired parameter accelerations [per surface parameter: m/s^2 for a length, rad/s^2 for an angle] */
   casadi_real lambda_d[1];  /* lambda_d[1] desired contact force parameters [N, N m] */
   casadi_real f_meas[6];  /* f_meas[6] measured wrench the tool applies to the surface, LWA at p_o [N, N m] */
   casadi_real z[1];  /* z[1] force-error integrator state [N s] */
@@ -180,17 +180,17 @@ typedef struct {
 } hand_pen_hand_control_in;
 typedef struct {
   casadi_real tau[9];  /* tau[9] joint torque command [N m|N] */
-  casadi_real u[5];  /* u[5] surface parameters (r) [various] */
-  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
+  casadi_real u[5];  /* u[5] surface parameters (r) [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [per surface parameter: m/s for a length, rad/s for an angle] */
   casadi_real lambda[1];  /* lambda[1] contact force parameters, f_c = B lambda [N, N m] */
-  casadi_real e_r[5];  /* e_r[5] u_d - u [various] */
+  casadi_real e_r[5];  /* e_r[5] u_d - u [per surface parameter: m for a length, rad for an angle] */
   casadi_real e_f[1];  /* e_f[1] lambda_d - lambda [N, N m] */
   casadi_real z_next[1];  /* z_next[1] integrator state after this tick [N s] */
   casadi_real f_c[9];  /* f_c[9] commanded fingertip forces on the object (3m) [N] */
   casadi_real squeeze[1];  /* squeeze[1] internal force magnitude, f_N = s f_sq [N] */
   casadi_real margins[3];  /* margins[3] mu f_n - |f_t| per contact for f_c (>= 0: inside the friction cone) [N] */
   casadi_real grasp_residual[1];  /* grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit [m] */
-  casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR [1] */
+  casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot (G G^T, J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR [1] */
 } hand_pen_hand_control_out;
 typedef struct {
   const casadi_real* arg[hand_pen_hand_control_SZ_ARG];

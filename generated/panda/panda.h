@@ -148,7 +148,7 @@ typedef struct {
   casadi_real h[7];  /* h[7] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects [N m|N] */
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
-  casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
+  casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1, 1] */
   casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_dynamics_out;
 typedef struct {
@@ -221,7 +221,7 @@ typedef struct {
 typedef struct {
   casadi_real X[6];  /* X[6] frame position (world) and roll-pitch-yaw angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1) [m, rad] */
   casadi_real P[36];  /* P[6x6] maps Xdot to the frame twist [v; w] (world axes) [1] */
-  casadi_real J_A[42];  /* J_A[6x7] analytical Jacobian P^-1 J [m/rad|1] */
+  casadi_real J_A[42];  /* J_A[6x7] analytical Jacobian P^-1 J [m/rad|1, 1] */
 } panda_euler_pose_out;
 typedef struct {
   const casadi_real* arg[panda_euler_pose_SZ_ARG];
@@ -245,7 +245,7 @@ typedef struct {
   casadi_real q_ddot[7];  /* q_ddot[7] joint acceleration (nv) [rad/s^2|m/s^2] */
 } panda_regressor_in;
 typedef struct {
-  casadi_real Y[490];  /* Y[7x70] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [various] */
+  casadi_real Y[490];  /* Y[7x70] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin) [(N m|N)/kg, (N m|N)/(kg m), (N m|N)/(kg m^2) for the columns m, m c, I of each body] */
 } panda_regressor_out;
 typedef struct {
   const casadi_real* arg[panda_regressor_SZ_ARG];

@@ -148,7 +148,7 @@ typedef struct {
   casadi_real h[7];  /* h[7] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects [N m|N] */
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
-  casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
+  casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1, 1] */
   casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_push_dynamics_out;
 typedef struct {
@@ -199,8 +199,8 @@ typedef struct {
   casadi_real q_dot[7];  /* q_dot[7] joint velocity (nv) [rad/s|m/s] */
   casadi_real S1[30];  /* S1[6x5] motion freedoms of the contact (6 x (6-d)) [1, 1/m] */
   casadi_real T2[6];  /* T2[6] constraint directions (6 x d), S1^T T2 = 0 [1, m] */
-  casadi_real u_m[5];  /* u_m[5] motion control signal (6-d): commands a1^r [various] */
-  casadi_real u_f[1];  /* u_f[1] force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r [various] */
+  casadi_real u_m[5];  /* u_m[5] motion control signal (6-d): commands a1^r [per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom] */
+  casadi_real u_f[1];  /* u_f[1] force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r [per column of T2: N for a force, N m for a couple direction] */
   casadi_real tau_0[7];  /* tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms) [N m|N] */
 } panda_push_unknown_env_control_in;
 typedef struct {
@@ -208,9 +208,9 @@ typedef struct {
   casadi_real f_r[6];  /* f_r[6] force on the robot body (operational force) [N, N m] */
   casadi_real Phi_r[36];  /* Phi_r[6x6] robot body inverse inertia, SPD (= J M^-1 J^T) [1/kg, 1/(kg m^2)] */
   casadi_real b_r[6];  /* b_r[6] robot body bias acceleration [m/s^2, rad/s^2] */
-  casadi_real T1[30];  /* T1[6x5] Phi^-1 S1 (S1^T Phi^-1 S1)^-1 [various] */
-  casadi_real S2[6];  /* S2[6] Phi T2 (T2^T Phi T2)^-1 [various] */
-  casadi_real Phi_22_r[1];  /* Phi_22_r[1] T2^T Phi^r T2 (d x d) [various] */
+  casadi_real T1[30];  /* T1[6x5] Phi^-1 S1 (S1^T Phi^-1 S1)^-1: force basis with T1^T S1 = 1 [1, m] */
+  casadi_real S2[6];  /* S2[6] Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1 [1, 1/m] */
+  casadi_real Phi_22_r[1];  /* Phi_22_r[1] T2^T Phi^r T2 (d x d) [per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a couple), 1/(kg m^2) (two couples)] */
   casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR [1] */
 } panda_push_unknown_env_control_out;
 typedef struct {
@@ -240,9 +240,9 @@ typedef struct {
   casadi_real b_c[6];  /* b_c[6] Sdot^c alpha, velocity-product term of the constraint [m/s^2, rad/s^2] */
 } panda_push_unknown_env_contact_in;
 typedef struct {
-  casadi_real a1_r[5];  /* a1_r[5] robot acceleration along the freedoms, T1^T a^r [various] */
-  casadi_real a2_r[1];  /* a2_r[1] robot acceleration along the constraints, T2^T a^r [various] */
-  casadi_real f2_c[1];  /* f2_c[1] contact force coordinates, S2^T f^c [various] */
+  casadi_real a1_r[5];  /* a1_r[5] robot acceleration along the freedoms, T1^T a^r [per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom] */
+  casadi_real a2_r[1];  /* a2_r[1] robot acceleration along the constraints, T2^T a^r [per column of T2: m/s^2 for a force, rad/s^2 for a couple direction] */
+  casadi_real f2_c[1];  /* f2_c[1] contact force coordinates, S2^T f^c [per column of T2: N for a force, N m for a couple direction] */
   casadi_real a_r[6];  /* a_r[6] robot body acceleration, S1 a1 + S2 a2 [m/s^2, rad/s^2] */
   casadi_real f_c[6];  /* f_c[6] contact force, T2 f2_c [N, N m] */
   casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR [1] */
@@ -269,8 +269,8 @@ typedef struct {
   casadi_real Phi_r[36];  /* Phi_r[6x6] robot body inverse inertia, SPD (= J M^-1 J^T) [1/kg, 1/(kg m^2)] */
 } panda_push_special_basis_in;
 typedef struct {
-  casadi_real T1[30];  /* T1[6x5] Phi^-1 S1 (S1^T Phi^-1 S1)^-1 [various] */
-  casadi_real S2[6];  /* S2[6] Phi T2 (T2^T Phi T2)^-1 [various] */
+  casadi_real T1[30];  /* T1[6x5] Phi^-1 S1 (S1^T Phi^-1 S1)^-1: force basis with T1^T S1 = 1 [1, m] */
+  casadi_real S2[6];  /* S2[6] Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1 [1, 1/m] */
   casadi_real pivot_ratio[1];  /* pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR [1] */
 } panda_push_special_basis_out;
 typedef struct {

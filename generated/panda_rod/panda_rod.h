@@ -202,7 +202,7 @@ typedef struct {
   casadi_real h[7];  /* h[7] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects [N m|N] */
   casadi_real g[7];  /* g[7] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
-  casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
+  casadi_real J[42];  /* J[6x7] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1, 1] */
   casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } panda_rod_dynamics_out;
 typedef struct {
@@ -263,7 +263,7 @@ typedef struct {
   casadi_real mu_p[6];  /* mu_p[6] velocity-product and gravity forces in operational space [N, N m] */
   casadi_real Lambda_rel[36];  /* Lambda_rel[6x6] relative inertia (Lambda_0^-1 + Phi_e)^-1 [kg, kg m^2] */
   casadi_real f_prime[6];  /* f_prime[6] f - mu_0 - p_0 - Lambda_0 (T_dot_beta + b_e) [N, N m] */
-  casadi_real beta_dot[4];  /* beta_dot[4] tangential acceleration coordinates [various] */
+  casadi_real beta_dot[4];  /* beta_dot[4] tangential acceleration coordinates [per column of T: m/s^2 for a translational, rad/s^2 for a rotational freedom] */
   casadi_real alpha[2];  /* alpha[2] contact force magnitudes, f_c = N alpha [N] */
   casadi_real theta_dot_prime[6];  /* theta_dot_prime[6] relative acceleration without velocity-product terms, = T beta_dot [m/s^2, rad/s^2] */
   casadi_real f_c[6];  /* f_c[6] contact force applied by the robot to the environment [N, N m] */

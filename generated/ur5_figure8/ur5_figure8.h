@@ -148,7 +148,7 @@ typedef struct {
   casadi_real h[6];  /* h[6] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects [N m|N] */
   casadi_real g[6];  /* g[6] generalized gravity torque [N m|N] */
   casadi_real oMf[16];  /* oMf[4x4] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]] [m (translation), 1 (rotation)] */
-  casadi_real J[36];  /* J[6x6] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1] */
+  casadi_real J[36];  /* J[6x6] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes) [m/rad|1, 1] */
   casadi_real J_dot_q_dot[6];  /* J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED [m/s^2, rad/s^2] */
 } ur5_figure8_dynamics_out;
 typedef struct {
@@ -168,13 +168,13 @@ size_t ur5_figure8_dynamics_sizeof(int which);
 /* ur5_figure8_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B); derived in hybridgen.derive.schemes.constraint_surface.
    Arrays are dense, column-major. */
 typedef struct {
-  casadi_real u[5];  /* u[5] surface parameters (r) [various] */
-  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
+  casadi_real u[5];  /* u[5] surface parameters (r) [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [per surface parameter: m/s for a length, rad/s for an angle] */
 } ur5_figure8_surface_in;
 typedef struct {
   casadi_real phi[6];  /* phi[6] pose (or position) on the surface [m, rad] */
-  casadi_real J_r[30];  /* J_r[6x5] surface Jacobian dphi/du (m x r) [various] */
-  casadi_real J_r_dot_u_dot[6];  /* J_r_dot_u_dot[6] time derivative of J_r times u_dot [various] */
+  casadi_real J_r[30];  /* J_r[6x5] surface Jacobian dphi/du (m x r) [entry (i, j): unit of X_i (m, rad) per unit of u_j] */
+  casadi_real J_r_dot_u_dot[6];  /* J_r_dot_u_dot[6] time derivative of J_r times u_dot [m/s^2, rad/s^2] */
   casadi_real B[6];  /* B[6] normal matrix: J_r^T B = 0, unit columns [1] */
 } ur5_figure8_surface_out;
 typedef struct {
@@ -198,8 +198,8 @@ typedef struct {
   casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
 } ur5_figure8_surface_coordinates_in;
 typedef struct {
-  casadi_real u[5];  /* u[5] surface parameters (r) [various] */
-  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
+  casadi_real u[5];  /* u[5] surface parameters (r) [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [per surface parameter: m/s for a length, rad/s for an angle] */
   casadi_real X[6];  /* X[6] measured pose [x; gamma] (or position) [m, rad] */
   casadi_real residual[1];  /* residual[1] distance of the measured pose from the surface at the recovered u [m, rad] */
 } ur5_figure8_surface_coordinates_out;
@@ -222,14 +222,14 @@ size_t ur5_figure8_surface_coordinates_sizeof(int which);
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
-  casadi_real u[5];  /* u[5] surface parameters (r) [various] */
-  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
-  casadi_real tau[6];  /* tau[6] joint torque command [N m|N] */
+  casadi_real u[5];  /* u[5] surface parameters (r) [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [per surface parameter: m/s for a length, rad/s for an angle] */
+  casadi_real tau[6];  /* tau[6] joint torque applied [N m|N] */
 } ur5_figure8_surface_dynamics_in;
 typedef struct {
-  casadi_real H[30];  /* H[6x5] J^-1 J_r (nv x r) [various] */
+  casadi_real H[30];  /* H[6x5] J^-1 J_r (nv x r) [entry (i, j): unit of q_i (rad|m) per unit of u_j] */
   casadi_real N_cal[6];  /* N_cal[6] M J^-1 (Jr_dot u_dot - J_dot q_dot) + N [N m|N] */
-  casadi_real u_ddot[5];  /* u_ddot[5] surface parameter accelerations [various] */
+  casadi_real u_ddot[5];  /* u_ddot[5] surface parameter accelerations [per surface parameter: m/s^2 for a length, rad/s^2 for an angle] */
   casadi_real lambda[1];  /* lambda[1] contact force parameters, f_c = B lambda [N, N m] */
 } ur5_figure8_surface_dynamics_out;
 typedef struct {
@@ -251,9 +251,9 @@ size_t ur5_figure8_surface_dynamics_sizeof(int which);
 typedef struct {
   casadi_real q[6];  /* q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint) [rad|m] */
   casadi_real q_dot[6];  /* q_dot[6] joint velocity (nv) [rad/s|m/s] */
-  casadi_real u_d[5];  /* u_d[5] desired surface parameters [various] */
-  casadi_real u_dot_d[5];  /* u_dot_d[5] desired parameter rates [various] */
-  casadi_real u_ddot_d[5];  /* u_ddot_d[5] desired parameter accelerations [various] */
+  casadi_real u_d[5];  /* u_d[5] desired surface parameters [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot_d[5];  /* u_dot_d[5] desired parameter rates [per surface parameter: m/s for a length, rad/s for an angle] */
+  casadi_real u_ddot_d[5];  /* u_ddot_d[5] desired parameter accelerations [per surface parameter: m/s^2 for a length, rad/s^2 for an angle] */
   casadi_real lambda_d[1];  /* lambda_d[1] desired contact force parameters [N, N m] */
   casadi_real f_meas[6];  /* f_meas[6] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame [N, N m] */
   casadi_real z[1];  /* z[1] force-error integrator state [N s] */
@@ -264,10 +264,10 @@ typedef struct {
 } ur5_figure8_cole_control_in;
 typedef struct {
   casadi_real tau[6];  /* tau[6] joint torque command [N m|N] */
-  casadi_real u[5];  /* u[5] surface parameters (r) [various] */
-  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [various] */
+  casadi_real u[5];  /* u[5] surface parameters (r) [per surface parameter: m for a length, rad for an angle] */
+  casadi_real u_dot[5];  /* u_dot[5] surface parameter rates (r) [per surface parameter: m/s for a length, rad/s for an angle] */
   casadi_real lambda[1];  /* lambda[1] contact force parameters, f_c = B lambda [N, N m] */
-  casadi_real e_r[5];  /* e_r[5] u_d - u [various] */
+  casadi_real e_r[5];  /* e_r[5] u_d - u [per surface parameter: m for a length, rad for an angle] */
   casadi_real e_f[1];  /* e_f[1] lambda_d - lambda [N, N m] */
   casadi_real z_next[1];  /* z_next[1] integrator state after this tick [N s] */
   casadi_real residual[1];  /* residual[1] distance of the measured pose from the surface at the recovered u [m, rad] */

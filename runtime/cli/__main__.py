@@ -22,6 +22,7 @@ import numpy as np
 
 def _codegen(args: argparse.Namespace) -> int:
     from hybridgen.derive.codegen import generate
+    from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, load_task, task_from_urdf
 
     try:
@@ -35,6 +36,8 @@ def _codegen(args: argparse.Namespace) -> int:
             if not args.tasks:
                 raise TaskError("give task files, or --urdf/--frame/--name")
             tasks = [load_task(path) for path in args.tasks]
+        for task in tasks:
+            check_task(task)
     except TaskError as exc:
         print(f"hybridgen codegen: error: {exc}", file=sys.stderr)
         return 2
