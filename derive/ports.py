@@ -33,9 +33,10 @@ class Port:
     """What one input or output of a generated function means.
 
     ``unit``: SI unit (``a|b`` where it depends on the joint type: revolute | prismatic; ``a, b``
-    for the linear and angular parts of a 6D quantity); ``symbol``: the paper's symbol;
-    ``equation``: the paper equation or identity it satisfies (``"(17), 000"``), empty where
-    none applies; ``description``: one line for the header, in ASCII (it becomes a C comment;
+    for the linear and angular parts of a 6D quantity; where it differs per entry otherwise, per
+    block: ``"per column of T: ..."``; docs/conventions.md); ``symbol``: the paper's symbol;
+    ``equation``: the paper equation it satisfies (``"(17), 000"``) or, where none applies, its
+    defining identity; ``description``: one line for the header, in ASCII (it becomes a C comment;
     symbol and equation may use Unicode, they stay in JSON); ``frame``: the coordinates it is
     expressed in (ASCII, empty for joint-space and scalar quantities); ``checks``: the contract
     checks (``hybridgen.runtime.core.contract.PORT_CHECKS``) the generated wrapper applies:
