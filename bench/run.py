@@ -34,10 +34,9 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hybridgen.derive.codegen import CodegenContext, sx_operation_count
+from hybridgen.derive.codegen import CodegenContext, robot_entry, sx_operation_count
 from hybridgen.derive.models import build_robot
-from hybridgen.derive.robot import PORTS as ROBOT_PORTS
-from hybridgen.derive.robot import dynamics_function
+from hybridgen.derive.robot import build_dynamics
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
 from hybridgen.runtime.core.build import CFLAGS, compiler
@@ -335,9 +334,11 @@ def scaling(dofs: tuple[int, ...]) -> dict[str, Any]:
         for n in dofs:
             robot = build_robot(serial_chain(n, rng), "tip", source_digest=f"chain{n}")
             t0 = time.perf_counter()
-            fn = dynamics_function(robot)
-            ctx = CodegenContext(f"chain{n}", f"chain{n}", {})
-            ctx.add(fn, ROBOT_PORTS, "hybridgen.derive.robot")
+            derived = build_dynamics(robot)
+            fn = derived.fn
+            ctx = CodegenContext(f"chain{n}", f"chain{n}",
+                                 {"robot": robot_entry(robot, f"chain{n}")})
+            ctx.add(fn, derived.ports, "hybridgen.derive.robot")
             ctx.finalize(Path(tmp) / f"chain{n}")
             rows.append({"dof": n, "sx_operations": sx_operation_count(fn),
                          "codegen_s": time.perf_counter() - t0})

@@ -94,7 +94,8 @@ def inline_min_max(code: str) -> str:
 _ASCII = {
     "\u0307": "_dot", "\u0308": "_ddot", "\u0304": "_bar", "\u1d40": "^T", "\u207b": "^-",
     "\u00b9": "1", "\u2070": "^0", "\u207a": "^+", "\u2212": "-", "\u222b": "int ",
-    "\u22a5": "^perp", "\U0001d4a9": "N_cal", "\u03d1": "vartheta",
+    "\u22a5": "^perp", "\u2202": "d", "\u2264": "<=", "\u2265": ">=",
+    "\U0001d4a9": "N_cal", "\u03d1": "vartheta",
 }
 
 

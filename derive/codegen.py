@@ -41,6 +41,7 @@ from hybridgen.runtime.core import contract
 from hybridgen.runtime.core.contract import PIVOT_THRESHOLD, STATUSES, SYMMETRY_TOLERANCE
 
 from . import c_text, stack_usage
+from .models import Robot
 from .ports import Port
 from .schemes import DERIVATIONS
 from .surfaces import describe
@@ -187,7 +188,10 @@ class CodegenContext:
         return result
 
     def _context(self, stack: stack_usage.StackUsage | None = None) -> dict[str, Any]:
-        robot = self.manifest_header.get("robot", {})
+        if "robot" not in self.manifest_header:
+            raise ValueError(f"{self.name}: the manifest header needs a 'robot' entry "
+                             "(codegen.robot_entry): the header's sizes and joints come from it")
+        robot = self.manifest_header["robot"]
         functions: list[dict[str, Any]] = []
         for reg in self.functions:
             fn = reg.fn
@@ -210,13 +214,13 @@ class CodegenContext:
             "symmetry_tolerance": repr(SYMMETRY_TOLERANCE),
             "uses_positive": any(p["positive"] for p in ports),
             "uses_symmetric": any(p["symmetric"] for p in ports),
-            "nq": robot.get("nq", 0), "nv": robot.get("nv", 0),
-            "frame": robot.get("frame", ""), "robot_source": robot.get("source", ""),
+            "nq": robot["nq"], "nv": robot["nv"],
+            "frame": robot["frame"], "robot_source": robot["source"],
             "joints": [{**j, "lower": _c_limit(j["limits"]["lower"], "-INFINITY"),
                         "upper": _c_limit(j["limits"]["upper"], "INFINITY"),
                         "velocity": _c_limit(j["limits"]["velocity"], "INFINITY"),
                         "effort": _c_limit(j["limits"]["effort"], "INFINITY")}
-                       for j in robot.get("joints", [])],
+                       for j in robot["joints"]],
             "contact_rank": self.manifest_header.get("contact", {}).get("rank"),
             "stack": {"compiler": stack.compiler if stack else "no compiler (not measured)",
                       "chain": "_eval -> <task>_<fn> -> casadi_f<k> -> helper"},
@@ -283,6 +287,23 @@ def _limits(model: Any, joint: Any) -> dict[str, float | None]:
             "effort": effort if effort > 0 else None}
 
 
+def robot_entry(robot: Robot, source: str) -> dict[str, Any]:
+    """The manifest's "robot" entry, from which the header's sizes and joint table come."""
+    return {
+        "source": source,
+        "model_sha256": robot.model_hash,
+        "frame": robot.frame,
+        "nq": robot.nq,
+        "nv": robot.nv,
+        "gravity": [float(x) for x in robot.model.gravity.linear],
+        "joints": [
+            {"name": j.name, "kind": j.kind, "axis": list(j.axis), "idx_q": j.idx_q,
+             "idx_v": j.idx_v, "unit": j.unit, "limits": _limits(robot.model, j)}
+            for j in robot.joints
+        ],
+    }
+
+
 def generate(task: Task, out_dir: str | Path) -> Path:
     """Derive every function the task lists and write the task folder ``out_dir``."""
     robot = task.robot
@@ -303,19 +324,7 @@ def generate(task: Task, out_dir: str | Path) -> Path:
             "description": task.description,
             "sha256": task.digest,
         },
-        "robot": {
-            "source": task.robot_source,
-            "model_sha256": robot.model_hash,
-            "frame": robot.frame,
-            "nq": robot.nq,
-            "nv": robot.nv,
-            "gravity": [float(x) for x in robot.model.gravity.linear],
-            "joints": [
-                {"name": j.name, "kind": j.kind, "axis": list(j.axis), "idx_q": j.idx_q,
-                 "idx_v": j.idx_v, "unit": j.unit, "limits": _limits(robot.model, j)}
-                for j in robot.joints
-            ],
-        },
+        "robot": robot_entry(robot, task.robot_source),
     }
     if task.contact is not None:
         c = task.contact

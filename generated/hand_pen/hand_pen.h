@@ -99,22 +99,22 @@ int hand_pen_angles_from_q(const casadi_real* q, casadi_real* angles);
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[9] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   M[9x9, column-major] joint-space inertia matrix, symmetric positive definite
- *       unit kg m^2|kg; symbol M(q)
+ *       unit kg m^2|kg; symbol M(q); tau = M q_ddot + h (CRBA)
  *   h[9] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects
  *       unit N m|N; symbol h(q, q_dot); h = C q_dot + g
  *   g[9] generalized gravity torque
- *       unit N m|N; symbol g(q)
+ *       unit N m|N; symbol g(q); g = h(q, 0)
  *   oMf[4x4, column-major] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]
- *       unit m (translation), 1 (rotation); symbol ^0M_f
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_f; p_world = R p_f + p
  *   J[6x9, column-major] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes)
- *       unit m/rad|1; symbol J(q)
+ *       unit m/rad|1, 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J(q); [v; omega] = J q_dot
  *   J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED
- *       unit m/s^2, rad/s^2; symbol J_dot q_dot
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J_dot q_dot; J_dot q_dot = [a; omega_dot] at q_ddot = 0 (classical acceleration, no gravity)
  */
 #define HAND_PEN_DYNAMICS_IN_Q_LEN 9
 #define HAND_PEN_DYNAMICS_IN_Q_DOT_LEN 9
@@ -161,26 +161,26 @@ size_t hand_pen_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[9] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   G[6x9, column-major] grasp matrix (6 x 3m): object wrench at the centre of mass = G f_c
- *       unit 1, m; symbol G; (30), 001
+ *       unit 1, m; frame: rows: world axes, at the object's centre of mass, linear first; columns: world axes, 3 rows per fingertip; symbol G; G f_c = object wrench, (30), 001
  *   U_bar[6x6, column-major] Xdot_s = U_bar Y
- *       unit 1, m; symbol P^-1U; (28), 001
+ *       unit 1, m; frame: from Y (world axes, at the object's centre of mass) to Xdot_s (world position, roll-pitch-yaw rates); symbol P^-1U; X_dot_s = U_bar Y, (28), 001
  *   J_hand[9x9, column-major] hand Jacobian (3m x nv), fingertip velocities
- *       unit m/rad; symbol J; (32), 001
+ *       unit m/rad; frame: world axes, 3 rows per fingertip; symbol J; [p_dot_1; ...; p_dot_m] = J q_dot, (32), 001
  *   X_s[6] pose of the tool frame C_s (at p_o, object axes), measured from the fingertips
- *       unit m, rad; symbol X_s; (25), 001
+ *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol X_s; (25), 001
  *   Y[6] object twist [v_o; w] at the centre of mass, world axes
- *       unit m/s, rad/s; symbol Y; (28), 001
+ *       unit m/s, rad/s; frame: world axes, at the object's centre of mass; symbol Y; J q_dot = G^T Y, (28), 001
  *   u[5] surface parameters (r)
- *       unit various; symbol u; (1), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[5] surface parameter rates (r)
- *       unit various; symbol u_dot; (2), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit
- *       unit m
+ *       unit m; frame: world; symbol max_i |p_i - x_o - R c_i|; rigid grasp: p_i = x_o + R c_i
  */
 #define HAND_PEN_GRASP_IN_Q_LEN 9
 #define HAND_PEN_GRASP_IN_Q_DOT_LEN 9
@@ -231,65 +231,65 @@ size_t hand_pen_grasp_sizeof(int which);
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[9] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   u_d[5] desired surface parameters
- *       unit various; symbol u_d; (16), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u_d; e_r = u_d - u, (16), 001
  *   u_dot_d[5] desired parameter rates
- *       unit various; symbol u_dot_d; (16), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[5] desired parameter accelerations
- *       unit various; symbol u_ddot_d; (16), 001
+ *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
  *   lambda_d[1] desired contact force parameters
- *       unit N, N m; symbol lambda_d; (20), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
  *   f_meas[6] measured wrench the tool applies to the surface, LWA at p_o
- *       unit N, N m; symbol w; (36), 001
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the tool point p_o, linear first; symbol w; f_c = P^T w, (36), 001
  *   z[1] force-error integrator state
- *       unit N s; symbol int e_f; (20), 001
+ *       unit N s; frame: coordinates on the columns of B; symbol int e_f; z^+ = z + Deltat e_f, (20), 001
  *   k_p[1] position gain, s^2 + k_v s + k_p Hurwitz
- *       unit 1/s^2; symbol k_p; (16), 001
+ *       unit 1/s^2; symbol k_p; e_ddot_r + k_v e_dot_r + k_p e_r = 0, (19), 001
  *       checked: positive
  *   k_v[1] velocity gain
- *       unit 1/s; symbol k_v; (16), 001
+ *       unit 1/s; symbol k_v; e_ddot_r + k_v e_dot_r + k_p e_r = 0, (19), 001
  *       checked: positive
  *   k_f[1] force integral gain, > 0
- *       unit 1/s; symbol k_f; (20), 001
+ *       unit 1/s; symbol k_f; e_f + k_f int e_f = 0, (23), 001
  *       checked: positive
  *   dt[1] sample time
- *       unit s; symbol Deltat
+ *       unit s; symbol Deltat; z^+ = z + Deltat e_f, (20), 001
  *       checked: positive
  *   mu[1] fingertip friction coefficient
- *       unit 1; symbol mu; Sec. 5.1, 001
+ *       unit 1; symbol mu; |f_t| <= mu f_n, Sec. 5.1, 001
  *       checked: positive
  *   margin[1] required friction margin mu f_n - |f_t| per contact
- *       unit N
+ *       unit N; mu f_n,i - |f_t,i| >= margin, Sec. 5.1, 001
  *   s_max[1] largest internal squeeze allowed
- *       unit N
+ *       unit N; 0 <= s <= s_max
  * Outputs:
  *   tau[9] joint torque command
- *       unit N m|N; symbol tau; (24), 001
+ *       unit N m|N; symbol tau; tau = M q_ddot_w + N + J^T f_c, (45), 001
  *   u[5] surface parameters (r)
- *       unit various; symbol u; (1), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[5] surface parameter rates (r)
- *       unit various; symbol u_dot; (2), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   lambda[1] contact force parameters, f_c = B lambda
- *       unit N, N m; symbol lambda; (8), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
  *   e_r[5] u_d - u
- *       unit various; symbol e_r; (16), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol e_r; e_r = u_d - u, (16), 001
  *   e_f[1] lambda_d - lambda
- *       unit N, N m; symbol e_f; (20), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol e_f; e_f = lambda_d - lambda, (20), 001
  *   z_next[1] integrator state after this tick
- *       unit N s; symbol int e_f^+; (20), 001
+ *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
  *   f_c[9] commanded fingertip forces on the object (3m)
- *       unit N; symbol f_c; (39), 001
+ *       unit N; frame: world axes, 3 rows per fingertip; symbol f_c; f_c = G^+ (M_o Y_dot_w + b_o + U_bar^T B (lambda_d + k_f z^+)) + s f_sq, (39), (45), 001
  *   squeeze[1] internal force magnitude, f_N = s f_sq
- *       unit N; symbol s; (45), 001
+ *       unit N; symbol s; f_N = s f_sq, (45), 001
  *   margins[3] mu f_n - |f_t| per contact for f_c (>= 0: inside the friction cone)
- *       unit N
+ *       unit N; frame: one entry per fingertip; mu f_n,i - |f_t,i| >= margin, Sec. 5.1, 001
  *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit
- *       unit m
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit m; frame: world; symbol max_i |p_i - x_o - R c_i|; rigid grasp: p_i = x_o + R c_i
+ *   pivot_ratio[1] smallest relative Cholesky pivot (G G^T, J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define HAND_PEN_HAND_CONTROL_IN_Q_LEN 9

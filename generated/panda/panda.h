@@ -103,22 +103,22 @@ int panda_angles_from_q(const casadi_real* q, casadi_real* angles);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   M[7x7, column-major] joint-space inertia matrix, symmetric positive definite
- *       unit kg m^2|kg; symbol M(q)
+ *       unit kg m^2|kg; symbol M(q); tau = M q_ddot + h (CRBA)
  *   h[7] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects
  *       unit N m|N; symbol h(q, q_dot); h = C q_dot + g
  *   g[7] generalized gravity torque
- *       unit N m|N; symbol g(q)
+ *       unit N m|N; symbol g(q); g = h(q, 0)
  *   oMf[4x4, column-major] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]
- *       unit m (translation), 1 (rotation); symbol ^0M_f
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_f; p_world = R p_f + p
  *   J[6x7, column-major] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes)
- *       unit m/rad|1; symbol J(q)
+ *       unit m/rad|1, 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J(q); [v; omega] = J q_dot
  *   J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED
- *       unit m/s^2, rad/s^2; symbol J_dot q_dot
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J_dot q_dot; J_dot q_dot = [a; omega_dot] at q_ddot = 0 (classical acceleration, no gravity)
  */
 #define PANDA_DYNAMICS_IN_Q_LEN 7
 #define PANDA_DYNAMICS_IN_Q_DOT_LEN 7
@@ -165,11 +165,11 @@ size_t panda_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   q_ddot[7] joint acceleration (nv)
- *       unit rad/s^2|m/s^2; symbol q_ddot
+ *       unit rad/s^2|m/s^2; symbol q_ddot; q_ddot = d/dt q_dot
  * Outputs:
  *   tau[7] joint torque/force (nv)
  *       unit N m|N; symbol tau; tau = M q_ddot + h
@@ -205,12 +205,12 @@ size_t panda_inverse_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   C[7x7, column-major] Coriolis matrix, Christoffel form
- *       unit N m s|N s; symbol C(q, q_dot); M_dot - 2C skew
+ *       unit N m s|N s; symbol C(q, q_dot); C_ij = Sigma_k Gamma_ijk q_dot_k (Christoffel), M_dot - 2C skew
  *   M_dot[7x7, column-major] time derivative of M along q_dot
  *       unit kg m^2/s|kg/s; symbol M_dot; M_dot = C + C^T
  */
@@ -249,14 +249,14 @@ size_t panda_coriolis_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  * Outputs:
  *   X[6] frame position (world) and roll-pitch-yaw angles gamma, R = Rz(gamma3) Ry(gamma2) Rx(gamma1)
- *       unit m, rad; symbol X = [x; gamma]; 001 Sec. 2
+ *       unit m, rad; frame: world; symbol X = [x; gamma]; R = Rz(gamma3) Ry(gamma2) Rx(gamma1), 001 Sec. 2
  *   P[6x6, column-major] maps Xdot to the frame twist [v; w] (world axes)
- *       unit 1; symbol P; Y = P X_dot
+ *       unit 1; frame: from Xdot (world, roll-pitch-yaw rates) to LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol P; Y = P X_dot
  *   J_A[6x7, column-major] analytical Jacobian P^-1 J
- *       unit m/rad|1; symbol J_A; X_dot = J_A q_dot
+ *       unit m/rad|1, 1; frame: rows: world position, roll-pitch-yaw angles; symbol J_A; X_dot = J_A q_dot
  */
 #define PANDA_EULER_POSE_IN_Q_LEN 7
 #define PANDA_EULER_POSE_OUT_X_LEN 6
@@ -293,14 +293,14 @@ size_t panda_euler_pose_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   q_ddot[7] joint acceleration (nv)
- *       unit rad/s^2|m/s^2; symbol q_ddot
+ *       unit rad/s^2|m/s^2; symbol q_ddot; q_ddot = d/dt q_dot
  * Outputs:
  *   Y[7x70, column-major] joint-torque regressor over the 10 dynamic parameters per body (m, m c, I about the joint frame origin)
- *       unit various; symbol Y(q, q_dot, q_ddot); tau = Y pi
+ *       unit (N m|N)/kg, (N m|N)/(kg m), (N m|N)/(kg m^2) for the columns m, m c, I of each body; frame: parameters in each body's joint frame; symbol Y(q, q_dot, q_ddot); tau = Y pi
  */
 #define PANDA_REGRESSOR_IN_Q_LEN 7
 #define PANDA_REGRESSOR_IN_Q_DOT_LEN 7

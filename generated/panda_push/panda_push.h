@@ -104,22 +104,22 @@ int panda_push_angles_from_q(const casadi_real* q, casadi_real* angles);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   M[7x7, column-major] joint-space inertia matrix, symmetric positive definite
- *       unit kg m^2|kg; symbol M(q)
+ *       unit kg m^2|kg; symbol M(q); tau = M q_ddot + h (CRBA)
  *   h[7] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects
  *       unit N m|N; symbol h(q, q_dot); h = C q_dot + g
  *   g[7] generalized gravity torque
- *       unit N m|N; symbol g(q)
+ *       unit N m|N; symbol g(q); g = h(q, 0)
  *   oMf[4x4, column-major] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]
- *       unit m (translation), 1 (rotation); symbol ^0M_f
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_f; p_world = R p_f + p
  *   J[6x7, column-major] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes)
- *       unit m/rad|1; symbol J(q)
+ *       unit m/rad|1, 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J(q); [v; omega] = J q_dot
  *   J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED
- *       unit m/s^2, rad/s^2; symbol J_dot q_dot
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J_dot q_dot; J_dot q_dot = [a; omega_dot] at q_ddot = 0 (classical acceleration, no gravity)
  */
 #define PANDA_PUSH_DYNAMICS_IN_Q_LEN 7
 #define PANDA_PUSH_DYNAMICS_IN_Q_DOT_LEN 7
@@ -166,20 +166,20 @@ size_t panda_push_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   v_e[6] velocity of the environment body, LWA at the operational frame
- *       unit m/s, rad/s; symbol v_e; (14), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_e; (14), 000
  * Outputs:
  *   N[6] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x5, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
- *       unit m/s^2, rad/s^2; symbol T_dotbeta; (15), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
- *       unit m/s, rad/s; symbol theta; (15), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  */
 #define PANDA_PUSH_CONTACT_IN_Q_LEN 7
 #define PANDA_PUSH_CONTACT_IN_Q_DOT_LEN 7
@@ -220,36 +220,36 @@ size_t panda_push_contact_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
- *       unit 1, 1/m; symbol S_1 = S^c; (3), 004
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_1 = S^c; (3), 004
  *   T2[6] constraint directions (6 x d), S1^T T2 = 0
- *       unit 1, m; symbol T_2 = (S^c)^^perp; Sec. 5, 004
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_2 = (S^c)^^perp; Sec. 5, 004
  *   u_m[5] motion control signal (6-d): commands a1^r
- *       unit various; symbol u_m; (13), 004
+ *       unit per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom; frame: coordinates on the columns of S1; symbol u_m; (13), 004
  *   u_f[1] force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r
- *       unit various; symbol u_f; (13), 004
+ *       unit per column of T2: N for a force, N m for a couple direction; frame: coordinates on the columns of T2; symbol u_f; (13), 004
  *   tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms)
- *       unit N m|N; symbol tau_0
+ *       unit N m|N; symbol tau_0; tau = J^T f + (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda_0, (21), 000
  * Outputs:
  *   tau[7] joint torque command
- *       unit N m|N; symbol tau
+ *       unit N m|N; symbol tau; tau = J^T f^r + (1 - J^T J_bar^T) tau_0, (13), 004
  *   f_r[6] force on the robot body (operational force)
- *       unit N, N m; symbol f^r; (13), 004
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f^r; (13), 004
  *   Phi_r[6x6, column-major] robot body inverse inertia, SPD (= J M^-1 J^T)
- *       unit 1/kg, 1/(kg m^2); symbol Phi^r; (1), 004
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^r; (1), 004
  *   b_r[6] robot body bias acceleration
- *       unit m/s^2, rad/s^2; symbol b^r; (1), 004
- *   T1[6x5, column-major] Phi^-1 S1 (S1^T Phi^-1 S1)^-1
- *       unit various; symbol T_1; Sec. 5, 004
- *   S2[6] Phi T2 (T2^T Phi T2)^-1
- *       unit various; symbol S_2; Sec. 5, 004
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b^r; (1), 004
+ *   T1[6x5, column-major] Phi^-1 S1 (S1^T Phi^-1 S1)^-1: force basis with T1^T S1 = 1
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_1; T_1 = Phi^-1 S_1 (S_1^T Phi^-1 S_1)^-1, Sec. 5, 004
+ *   S2[6] Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_2; S_2 = Phi T_2 (T_2^T Phi T_2)^-1, Sec. 5, 004
  *   Phi_22_r[1] T2^T Phi^r T2 (d x d)
- *       unit various; symbol Phi_22^r; (15), 004
+ *       unit per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a couple), 1/(kg m^2) (two couples); frame: coordinates on the columns of T2; symbol Phi_22^r; (15), 004
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_LEN 7
@@ -311,36 +311,36 @@ size_t panda_push_unknown_env_control_sizeof(int which);
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
- *       unit 1, 1/m; symbol S_1 = S^c; (3), 004
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_1 = S^c; (3), 004
  *   T2[6] constraint directions (6 x d), S1^T T2 = 0
- *       unit 1, m; symbol T_2 = (S^c)^^perp; Sec. 5, 004
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_2 = (S^c)^^perp; Sec. 5, 004
  *   Phi_r[6x6, column-major] robot body inverse inertia, SPD (= J M^-1 J^T)
- *       unit 1/kg, 1/(kg m^2); symbol Phi^r; (1), 004
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^r; (1), 004
  *       checked: symmetric
  *   b_r[6] robot body bias acceleration
- *       unit m/s^2, rad/s^2; symbol b^r; (1), 004
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b^r; (1), 004
  *   f_r[6] force on the robot body (operational force)
- *       unit N, N m; symbol f^r; (13), 004
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f^r; (13), 004
  *   Phi_e[6x6, column-major] environment inverse inertia, SPSD, any rank
- *       unit 1/kg, 1/(kg m^2); symbol Phi^e; (2), 004
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^e; (2), 004
  *       checked: symmetric
  *   b_e[6] environment bias acceleration
- *       unit m/s^2, rad/s^2; symbol b^e; (2), 004
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b^e; (2), 004
  *   b_c[6] Sdot^c alpha, velocity-product term of the constraint
- *       unit m/s^2, rad/s^2; symbol b^c; (3), 004
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b^c; (3), 004
  * Outputs:
  *   a1_r[5] robot acceleration along the freedoms, T1^T a^r
- *       unit various; symbol a_1^r; (9), 004
+ *       unit per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom; frame: coordinates on the columns of S1 (a = S1 a1 + S2 a2); symbol a_1^r; (9), 004
  *   a2_r[1] robot acceleration along the constraints, T2^T a^r
- *       unit various; symbol a_2^r; (10), 004
+ *       unit per column of T2: m/s^2 for a force, rad/s^2 for a couple direction; frame: coordinates on the columns of S2 (a = S1 a1 + S2 a2); symbol a_2^r; (10), 004
  *   f2_c[1] contact force coordinates, S2^T f^c
- *       unit various; symbol f_2^c; (12), 004
+ *       unit per column of T2: N for a force, N m for a couple direction; frame: coordinates on the columns of T2 (f = T1 f1 + T2 f2); symbol f_2^c; (12), 004
  *   a_r[6] robot body acceleration, S1 a1 + S2 a2
- *       unit m/s^2, rad/s^2; symbol a^r; (1), 004
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol a^r; (1), 004
  *   f_c[6] contact force, T2 f2_c
- *       unit N, N m; symbol f^c; (12), 004
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f^c; (12), 004
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_S1_LEN 30
@@ -400,19 +400,19 @@ size_t panda_push_unknown_env_contact_sizeof(int which);
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
- *       unit 1, 1/m; symbol S_1 = S^c; (3), 004
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_1 = S^c; (3), 004
  *   T2[6] constraint directions (6 x d), S1^T T2 = 0
- *       unit 1, m; symbol T_2 = (S^c)^^perp; Sec. 5, 004
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_2 = (S^c)^^perp; Sec. 5, 004
  *   Phi_r[6x6, column-major] robot body inverse inertia, SPD (= J M^-1 J^T)
- *       unit 1/kg, 1/(kg m^2); symbol Phi^r; (1), 004
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^r; (1), 004
  *       checked: symmetric
  * Outputs:
- *   T1[6x5, column-major] Phi^-1 S1 (S1^T Phi^-1 S1)^-1
- *       unit various; symbol T_1; Sec. 5, 004
- *   S2[6] Phi T2 (T2^T Phi T2)^-1
- *       unit various; symbol S_2; Sec. 5, 004
+ *   T1[6x5, column-major] Phi^-1 S1 (S1^T Phi^-1 S1)^-1: force basis with T1^T S1 = 1
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_1; T_1 = Phi^-1 S_1 (S_1^T Phi^-1 S_1)^-1, Sec. 5, 004
+ *   S2[6] Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_2; S_2 = Phi T_2 (T_2^T Phi T_2)^-1, Sec. 5, 004
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_PUSH_SPECIAL_BASIS_IN_S1_LEN 30

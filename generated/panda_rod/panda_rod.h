@@ -110,22 +110,22 @@ int panda_rod_angles_from_q(const casadi_real* q, casadi_real* angles);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   M[7x7, column-major] joint-space inertia matrix, symmetric positive definite
- *       unit kg m^2|kg; symbol M(q)
+ *       unit kg m^2|kg; symbol M(q); tau = M q_ddot + h (CRBA)
  *   h[7] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects
  *       unit N m|N; symbol h(q, q_dot); h = C q_dot + g
  *   g[7] generalized gravity torque
- *       unit N m|N; symbol g(q)
+ *       unit N m|N; symbol g(q); g = h(q, 0)
  *   oMf[4x4, column-major] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]
- *       unit m (translation), 1 (rotation); symbol ^0M_f
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_f; p_world = R p_f + p
  *   J[6x7, column-major] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes)
- *       unit m/rad|1; symbol J(q)
+ *       unit m/rad|1, 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J(q); [v; omega] = J q_dot
  *   J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED
- *       unit m/s^2, rad/s^2; symbol J_dot q_dot
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J_dot q_dot; J_dot q_dot = [a; omega_dot] at q_ddot = 0 (classical acceleration, no gravity)
  */
 #define PANDA_ROD_DYNAMICS_IN_Q_LEN 7
 #define PANDA_ROD_DYNAMICS_IN_Q_DOT_LEN 7
@@ -172,20 +172,20 @@ size_t panda_rod_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   v_e[6] velocity of the environment body, LWA at the operational frame
- *       unit m/s, rad/s; symbol v_e; (14), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_e; (14), 000
  * Outputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
- *       unit m/s^2, rad/s^2; symbol T_dotbeta; (15), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
- *       unit m/s, rad/s; symbol theta; (15), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  */
 #define PANDA_ROD_CONTACT_IN_Q_LEN 7
 #define PANDA_ROD_CONTACT_IN_Q_DOT_LEN 7
@@ -228,41 +228,41 @@ size_t panda_rod_contact_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   f[6] operational force command (tau = J^T f + null space)
- *       unit N, N m; symbol f; (13), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f; (13), 000
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
- *       unit m/s^2, rad/s^2; symbol T_dotbeta; (15), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
- *       unit 1/kg, 1/(kg m^2); symbol Phi_e; (14), 000
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
  *       checked: symmetric
  *   b_e[6] environment bias acceleration
- *       unit m/s^2, rad/s^2; symbol b_e; (14), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  * Outputs:
  *   Lambda_0[6x6, column-major] operational-space inertia (J M^-1 J^T)^-1
- *       unit kg, kg m^2; symbol Lambda_0; (13), 000
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0; (13), 000
  *   mu_p[6] velocity-product and gravity forces in operational space
- *       unit N, N m; symbol mu_0 + p_0; (13), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol mu_0 + p_0; (13), 000
  *   Lambda_rel[6x6, column-major] relative inertia (Lambda_0^-1 + Phi_e)^-1
- *       unit kg, kg m^2; symbol Lambda_rel; (17), 000
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_rel; (17), 000
  *   f_prime[6] f - mu_0 - p_0 - Lambda_0 (T_dot_beta + b_e)
- *       unit N, N m; symbol f'; (17), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f'; (17), 000
  *   beta_dot[4] tangential acceleration coordinates
- *       unit various; symbol beta_dot; (17), 000
+ *       unit per column of T: m/s^2 for a translational, rad/s^2 for a rotational freedom; frame: coordinates on the columns of T; symbol beta_dot; (17), 000
  *   alpha[2] contact force magnitudes, f_c = N alpha
- *       unit N; symbol alpha; (18), 000
+ *       unit N; frame: coordinates on the columns of N; symbol alpha; (18), 000
  *   theta_dot_prime[6] relative acceleration without velocity-product terms, = T beta_dot
- *       unit m/s^2, rad/s^2; symbol theta_dot'; (19), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'; (19), 000
  *   f_c[6] contact force applied by the robot to the environment
- *       unit N, N m; symbol f_c; (20), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c; (20), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_ROD_CONTACT_DYNAMICS_IN_Q_LEN 7
@@ -332,43 +332,43 @@ size_t panda_rod_contact_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[7] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
- *       unit m/s^2, rad/s^2; symbol T_dotbeta; (15), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
- *       unit 1/kg, 1/(kg m^2); symbol Phi_e; (14), 000
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
  *       checked: symmetric
  *   b_e[6] environment bias acceleration
- *       unit m/s^2, rad/s^2; symbol b_e; (14), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
- *       unit kg, kg m^2; symbol A; (5), (6), 000
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol A; (5), (6), 000
  *       checked: symmetric
  *   B[6x6, column-major] SPD map F6 -> M6 defining T' = B N (e.g. an inverse inertia)
- *       unit 1/kg, 1/(kg m^2); symbol B; (7), (8), 000
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol B; (7), (8), 000
  *       checked: symmetric
  *   theta_dot_prime_u[6] unfiltered motion command
- *       unit m/s^2, rad/s^2; symbol theta_dot'_u; (24), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_u; (24), 000
  *   f_c_u[6] unfiltered contact force command
- *       unit N, N m; symbol f_c_u; (25), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_u; (25), 000
  *   tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms)
- *       unit N m|N; symbol tau_0
+ *       unit N m|N; symbol tau_0; tau = J^T f + (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda_0, (21), 000
  * Outputs:
  *   tau[7] joint torque command
- *       unit N m|N; symbol tau
+ *       unit N m|N; symbol tau; tau = J^T f + (1 - J^T J_bar^T) tau_0, (21), 000
  *   f[6] operational force command (tau = J^T f + null space)
- *       unit N, N m; symbol f; (13), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f; (13), 000
  *   theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u
- *       unit m/s^2, rad/s^2; symbol theta_dot'_comm; (24), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
  *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
- *       unit N, N m; symbol f_c_cmd; (25), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_ROD_DECOUPLED_CONTROL_IN_Q_LEN 7
@@ -438,38 +438,38 @@ size_t panda_rod_decoupled_control_sizeof(int which);
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
- *       unit N, N m; symbol f'_meas; Fig. 5, 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f'_meas; Fig. 5, 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
- *       unit m/s, rad/s; symbol theta; (15), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame
- *       unit kg, kg m^2; symbol Lambda_0o; Fig. 5, 000
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
  *       checked: symmetric
  *   alpha_d[2] desired contact force magnitudes
- *       unit N; symbol alpha_d; Fig. 5, 000
+ *       unit N; frame: coordinates on the columns of N; symbol alpha_d; Fig. 5, 000
  *   z[2] force-error integrator state
- *       unit N s; symbol z; Fig. 5, 000
+ *       unit N s; frame: coordinates on the columns of N; symbol z; z^+ = z + Deltat e, Fig. 5, 000
  *   k_p[2] proportional force gains (r)
- *       unit 1; symbol k_p; Fig. 5, 000
+ *       unit 1; frame: coordinates on the columns of N; symbol k_p; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
  *   k_i[2] integral force gains (r)
- *       unit 1/s; symbol k_i; Fig. 5, 000
+ *       unit 1/s; frame: coordinates on the columns of N; symbol k_i; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
  *   dt[1] sample time
- *       unit s; symbol Deltat
+ *       unit s; symbol Deltat; z^+ = z + Deltat e, Fig. 5, 000
  *       checked: positive
  * Outputs:
  *   alpha_meas[2] measured contact force magnitudes
- *       unit N; symbol alpha_meas; Fig. 5, 000
+ *       unit N; frame: coordinates on the columns of N; symbol alpha_meas; Fig. 5, 000
  *   f_c_u[6] unfiltered contact force command
- *       unit N, N m; symbol f_c_u; (25), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_u; (25), 000
  *   z_next[2] integrator state after this tick
- *       unit N s; symbol z^+; Fig. 5, 000
+ *       unit N s; frame: coordinates on the columns of N; symbol z^+; z^+ = z + Deltat e, Fig. 5, 000
  *   power[1] power of the measured wrench
  *       unit W; symbol vartheta^T f'_meas; Fig. 6, 000
  *   power_projected[1] power of the projected wrench: zero while the contacts hold
  *       unit W; symbol vartheta^T Omega_f f'_meas; Figs. 6-7, 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_ROD_FORCE_LOOP_IN_F_MEAS_LEN 6
@@ -529,26 +529,26 @@ size_t panda_rod_force_loop_sizeof(int which);
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
- *       unit kg, kg m^2; symbol A; (5), (6), 000
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol A; (5), (6), 000
  *       checked: symmetric
  *   B[6x6, column-major] SPD map F6 -> M6 defining T' = B N (e.g. an inverse inertia)
- *       unit 1/kg, 1/(kg m^2); symbol B; (7), (8), 000
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol B; (7), (8), 000
  *       checked: symmetric
  * Outputs:
  *   Omega_f[6x6, column-major] force projection onto range N along A T
- *       unit 1; symbol Omega_f(A); (5), 000
+ *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_f(A); (5), 000
  *   Omega_f_bar[6x6, column-major] force projection onto A T along N
- *       unit 1; symbol Omega_bar_f(A); (6), 000
+ *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_bar_f(A); (6), 000
  *   Omega_m[6x6, column-major] motion projection onto range T along B N
- *       unit 1; symbol Omega_m(B); (7), 000
+ *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_m(B); (7), 000
  *   Omega_m_bar[6x6, column-major] motion projection onto B N along T
- *       unit 1; symbol Omega_bar_m(B); (8), 000
+ *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_bar_m(B); (8), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_ROD_PROJECTIONS_IN_N_LEN 12
@@ -608,18 +608,18 @@ size_t panda_rod_projections_sizeof(int which);
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   N_prime[6x4, column-major] any complement of N in F6 (6 x (6-r))
- *       unit 1, m; symbol N'; (3), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N'; (3), 000
  *   T_prime[6x2, column-major] any complement of T in M6 (6 x r)
- *       unit 1, 1/m; symbol T'; (4), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T'; (4), 000
  * Outputs:
  *   Omega_f_bar_general[6x6, column-major] N' (T^T N')^-1 T^T
- *       unit 1; symbol Omega_bar_f; (3), 000
+ *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_bar_f; (3), 000
  *   Omega_m_bar_general[6x6, column-major] T' (N^T T')^-1 N^T
- *       unit 1; symbol Omega_bar_m; (4), 000
+ *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_bar_m; (4), 000
  */
 #define PANDA_ROD_PROJECTIONS_GENERAL_IN_N_LEN 12
 #define PANDA_ROD_PROJECTIONS_GENERAL_IN_N_ROWS 6
@@ -668,10 +668,10 @@ size_t panda_rod_projections_general_sizeof(int which);
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  * Outputs:
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  */
 #define PANDA_ROD_COMPLEMENT_IN_N_LEN 12
 #define PANDA_ROD_COMPLEMENT_IN_N_ROWS 6

@@ -100,22 +100,22 @@ int ur5_edge_angles_from_q(const casadi_real* q, casadi_real* angles);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   M[6x6, column-major] joint-space inertia matrix, symmetric positive definite
- *       unit kg m^2|kg; symbol M(q)
+ *       unit kg m^2|kg; symbol M(q); tau = M q_ddot + h (CRBA)
  *   h[6] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects
  *       unit N m|N; symbol h(q, q_dot); h = C q_dot + g
  *   g[6] generalized gravity torque
- *       unit N m|N; symbol g(q)
+ *       unit N m|N; symbol g(q); g = h(q, 0)
  *   oMf[4x4, column-major] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]
- *       unit m (translation), 1 (rotation); symbol ^0M_f
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_f; p_world = R p_f + p
  *   J[6x6, column-major] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes)
- *       unit m/rad|1; symbol J(q)
+ *       unit m/rad|1, 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J(q); [v; omega] = J q_dot
  *   J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED
- *       unit m/s^2, rad/s^2; symbol J_dot q_dot
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J_dot q_dot; J_dot q_dot = [a; omega_dot] at q_ddot = 0 (classical acceleration, no gravity)
  */
 #define UR5_EDGE_DYNAMICS_IN_Q_LEN 6
 #define UR5_EDGE_DYNAMICS_IN_Q_DOT_LEN 6
@@ -162,20 +162,20 @@ size_t ur5_edge_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   v_e[6] velocity of the environment body, LWA at the operational frame
- *       unit m/s, rad/s; symbol v_e; (14), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_e; (14), 000
  * Outputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
- *       unit m/s^2, rad/s^2; symbol T_dotbeta; (15), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
- *       unit m/s, rad/s; symbol theta; (15), 000
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  */
 #define UR5_EDGE_CONTACT_IN_Q_LEN 6
 #define UR5_EDGE_CONTACT_IN_Q_DOT_LEN 6
@@ -218,43 +218,43 @@ size_t ur5_edge_contact_sizeof(int which);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
- *       unit 1, m; symbol N; (16), 000
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x4, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
- *       unit 1, 1/m; symbol T; (15), 000
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
  *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
- *       unit m/s^2, rad/s^2; symbol T_dotbeta; (15), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
- *       unit 1/kg, 1/(kg m^2); symbol Phi_e; (14), 000
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
  *       checked: symmetric
  *   b_e[6] environment bias acceleration
- *       unit m/s^2, rad/s^2; symbol b_e; (14), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
- *       unit kg, kg m^2; symbol A; (5), (6), 000
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol A; (5), (6), 000
  *       checked: symmetric
  *   B[6x6, column-major] SPD map F6 -> M6 defining T' = B N (e.g. an inverse inertia)
- *       unit 1/kg, 1/(kg m^2); symbol B; (7), (8), 000
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol B; (7), (8), 000
  *       checked: symmetric
  *   theta_dot_prime_u[6] unfiltered motion command
- *       unit m/s^2, rad/s^2; symbol theta_dot'_u; (24), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_u; (24), 000
  *   f_c_u[6] unfiltered contact force command
- *       unit N, N m; symbol f_c_u; (25), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_u; (25), 000
  *   tau_0[6] joint torque projected into the dynamically consistent null space (redundant arms)
- *       unit N m|N; symbol tau_0
+ *       unit N m|N; symbol tau_0; tau = J^T f + (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda_0, (21), 000
  * Outputs:
  *   tau[6] joint torque command
- *       unit N m|N; symbol tau
+ *       unit N m|N; symbol tau; tau = J^T f + (1 - J^T J_bar^T) tau_0, (21), 000
  *   f[6] operational force command (tau = J^T f + null space)
- *       unit N, N m; symbol f; (13), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f; (13), 000
  *   theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u
- *       unit m/s^2, rad/s^2; symbol theta_dot'_comm; (24), 000
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
  *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
- *       unit N, N m; symbol f_c_cmd; (25), 000
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define UR5_EDGE_DECOUPLED_CONTROL_IN_Q_LEN 6

@@ -103,22 +103,22 @@ int ur5_sphere_angles_from_q(const casadi_real* q, casadi_real* angles);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   M[6x6, column-major] joint-space inertia matrix, symmetric positive definite
- *       unit kg m^2|kg; symbol M(q)
+ *       unit kg m^2|kg; symbol M(q); tau = M q_ddot + h (CRBA)
  *   h[6] nonlinear effects (Coriolis, centrifugal, gravity), as pinocchio.nonLinearEffects
  *       unit N m|N; symbol h(q, q_dot); h = C q_dot + g
  *   g[6] generalized gravity torque
- *       unit N m|N; symbol g(q)
+ *       unit N m|N; symbol g(q); g = h(q, 0)
  *   oMf[4x4, column-major] homogeneous pose of the operational frame in the world, [[R, p], [0, 1]]
- *       unit m (translation), 1 (rotation); symbol ^0M_f
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_f; p_world = R p_f + p
  *   J[6x6, column-major] frame Jacobian, LOCAL_WORLD_ALIGNED, rows: linear velocity of the frame origin, angular velocity (world axes)
- *       unit m/rad|1; symbol J(q)
+ *       unit m/rad|1, 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J(q); [v; omega] = J q_dot
  *   J_dot_q_dot[6] time variation of J times q_dot: classical acceleration of the frame at q_ddot = 0, LOCAL_WORLD_ALIGNED
- *       unit m/s^2, rad/s^2; symbol J_dot q_dot
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol J_dot q_dot; J_dot q_dot = [a; omega_dot] at q_ddot = 0 (classical acceleration, no gravity)
  */
 #define UR5_SPHERE_DYNAMICS_IN_Q_LEN 6
 #define UR5_SPHERE_DYNAMICS_IN_Q_DOT_LEN 6
@@ -165,18 +165,18 @@ size_t ur5_sphere_dynamics_sizeof(int which);
  *
  * Inputs:
  *   u[3] surface parameters (r)
- *       unit various; symbol u; (1), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[3] surface parameter rates (r)
- *       unit various; symbol u_dot; (2), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  * Outputs:
  *   phi[6] pose (or position) on the surface
- *       unit m, rad; symbol phi(u); (1), 001
+ *       unit m, rad; frame: world position and roll-pitch-yaw angles (X coordinates); symbol phi(u); X = phi(u), (1), 001
  *   J_r[6x3, column-major] surface Jacobian dphi/du (m x r)
- *       unit various; symbol J_r; (2), 001
+ *       unit entry (i, j): unit of X_i (m, rad) per unit of u_j; frame: rows: world position and roll-pitch-yaw angles (X coordinates); columns: surface parameters; symbol J_r; J_r = dphi/du, (2), 001
  *   J_r_dot_u_dot[6] time derivative of J_r times u_dot
- *       unit various; symbol J_dot_r u_dot; (2), 001
+ *       unit m/s^2, rad/s^2; frame: world position and roll-pitch-yaw angles (X coordinates); symbol J_dot_r u_dot; X_ddot = J_r u_ddot + J_dot_r u_dot, (2), 001
  *   B[6x3, column-major] normal matrix: J_r^T B = 0, unit columns
- *       unit 1; symbol B; (7), 001
+ *       unit 1; frame: rows: X-dual coordinates (force, moments about the roll-pitch-yaw axes); symbol B; J_r^T B = 0, (7), 001
  */
 #define UR5_SPHERE_SURFACE_IN_U_LEN 3
 #define UR5_SPHERE_SURFACE_IN_U_DOT_LEN 3
@@ -217,18 +217,18 @@ size_t ur5_sphere_surface_sizeof(int which);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  * Outputs:
  *   u[3] surface parameters (r)
- *       unit various; symbol u; (1), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[3] surface parameter rates (r)
- *       unit various; symbol u_dot; (2), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   X[6] measured pose [x; gamma] (or position)
- *       unit m, rad; symbol X; (3), 001
+ *       unit m, rad; frame: world position and roll-pitch-yaw angles (X coordinates); symbol X; (3), 001
  *   residual[1] distance of the measured pose from the surface at the recovered u
- *       unit m, rad; symbol |X - phi(u)|; (1), 001
+ *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
  */
 #define UR5_SPHERE_SURFACE_COORDINATES_IN_Q_LEN 6
 #define UR5_SPHERE_SURFACE_COORDINATES_IN_Q_DOT_LEN 6
@@ -265,24 +265,24 @@ size_t ur5_sphere_surface_coordinates_sizeof(int which);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   u[3] surface parameters (r)
- *       unit various; symbol u; (1), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[3] surface parameter rates (r)
- *       unit various; symbol u_dot; (2), 001
- *   tau[6] joint torque command
- *       unit N m|N; symbol tau; (24), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
+ *   tau[6] joint torque applied
+ *       unit N m|N; symbol tau; M H u_ddot + N_cal = tau - J^T B lambda, (15), 001
  * Outputs:
  *   H[6x3, column-major] J^-1 J_r (nv x r)
- *       unit various; symbol H; (14), 001
+ *       unit entry (i, j): unit of q_i (rad|m) per unit of u_j; frame: columns: surface parameters; symbol H; H = J^-1 J_r, (14), 001
  *   N_cal[6] M J^-1 (Jr_dot u_dot - J_dot q_dot) + N
  *       unit N m|N; symbol N_cal; (13), 001
  *   u_ddot[3] surface parameter accelerations
- *       unit various; symbol u_ddot; (15), 001
+ *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[3] contact force parameters, f_c = B lambda
- *       unit N, N m; symbol lambda; (8), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
  */
 #define UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_LEN 6
 #define UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_DOT_LEN 6
@@ -327,52 +327,52 @@ size_t ur5_sphere_surface_dynamics_sizeof(int which);
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
- *       unit rad|m; symbol q
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   q_dot[6] joint velocity (nv)
- *       unit rad/s|m/s; symbol q_dot
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   u_d[3] desired surface parameters
- *       unit various; symbol u_d; (16), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u_d; e_r = u_d - u, (16), 001
  *   u_dot_d[3] desired parameter rates
- *       unit various; symbol u_dot_d; (16), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[3] desired parameter accelerations
- *       unit various; symbol u_ddot_d; (16), 001
+ *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
  *   lambda_d[3] desired contact force parameters
- *       unit N, N m; symbol lambda_d; (20), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
  *   f_meas[6] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame
- *       unit N, N m; symbol w; (8), 001
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol w; f_c = P^T w, (8), 001
  *   z[3] force-error integrator state
- *       unit N s; symbol int e_f; (20), 001
+ *       unit N s; frame: coordinates on the columns of B; symbol int e_f; z^+ = z + Deltat e_f, (20), 001
  *   k_p[1] position gain, s^2 + k_v s + k_p Hurwitz
- *       unit 1/s^2; symbol k_p; (16), 001
+ *       unit 1/s^2; symbol k_p; e_ddot_r + k_v e_dot_r + k_p e_r = 0, (19), 001
  *       checked: positive
  *   k_v[1] velocity gain
- *       unit 1/s; symbol k_v; (16), 001
+ *       unit 1/s; symbol k_v; e_ddot_r + k_v e_dot_r + k_p e_r = 0, (19), 001
  *       checked: positive
  *   k_f[1] force integral gain, > 0
- *       unit 1/s; symbol k_f; (20), 001
+ *       unit 1/s; symbol k_f; e_f + k_f int e_f = 0, (23), 001
  *       checked: positive
  *   dt[1] sample time
- *       unit s; symbol Deltat
+ *       unit s; symbol Deltat; z^+ = z + Deltat e_f, (20), 001
  *       checked: positive
  * Outputs:
  *   tau[6] joint torque command
  *       unit N m|N; symbol tau; (24), 001
  *   u[3] surface parameters (r)
- *       unit various; symbol u; (1), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[3] surface parameter rates (r)
- *       unit various; symbol u_dot; (2), 001
+ *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   lambda[3] contact force parameters, f_c = B lambda
- *       unit N, N m; symbol lambda; (8), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
  *   e_r[3] u_d - u
- *       unit various; symbol e_r; (16), 001
+ *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol e_r; e_r = u_d - u, (16), 001
  *   e_f[3] lambda_d - lambda
- *       unit N, N m; symbol e_f; (20), 001
+ *       unit N, N m; frame: coordinates on the columns of B; symbol e_f; e_f = lambda_d - lambda, (20), 001
  *   z_next[3] integrator state after this tick
- *       unit N s; symbol int e_f^+; (20), 001
+ *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
  *   residual[1] distance of the measured pose from the surface at the recovered u
- *       unit m, rad; symbol |X - phi(u)|; (1), 001
+ *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
  *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
- *       unit 1
+ *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define UR5_SPHERE_COLE_CONTROL_IN_Q_LEN 6
