@@ -5,17 +5,24 @@ along its call chain: ``<task>_<fn>_eval`` -> the CasADi entry point ``<task>_<f
 kernel ``casadi_f<k>`` -> the largest static helper. The bound reported is the sum of those
 frames as the compiler (gcc or clang, -O2) states them in its .su file; frames of functions
 it inlined are already part of their callers'. A frame marked "dynamic" is an error.
+
+The -O2 compile this takes (about 1-3 s for a contact task) is cached in the build cache
+(``runtime.core.build.cache_dir``) under the sha256 of the source, the compiler and the flags,
+so regenerating an unchanged task does not pay it again.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import re
 import subprocess
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from hybridgen.runtime.core.build import BuildError, compiler
+from hybridgen.runtime.core.build import BuildError, cache_dir, compiler
 
 FLAGS = ("-std=c99", "-O2", "-fstack-usage", "-c")
 
@@ -42,6 +49,29 @@ def measure(c_file: Path, include_dir: Path, entry_points: dict[str, str]) -> St
     except BuildError:
         return None
     code = c_file.read_text()
+    header = c_file.with_suffix(".h")
+    digest = hashlib.sha256()
+    for part in (code.encode(), header.read_bytes() if header.is_file() else b"",
+                 _compiler_ident(cc).encode(), " ".join(FLAGS).encode(), entries_key(entry_points)):
+        digest.update(hashlib.sha256(part).digest())
+    cached = cache_dir() / "stack" / f"{digest.hexdigest()[:32]}.json"
+    if cached.is_file():
+        entry = json.loads(cached.read_text())
+        return StackUsage(entry["compiler"], entry["bytes"])
+    usage = _measure(cc, code, c_file, include_dir, entry_points)
+    cached.parent.mkdir(parents=True, exist_ok=True)
+    tmp_file = cached.with_suffix(f".{os.getpid()}.tmp")
+    tmp_file.write_text(json.dumps({"compiler": usage.compiler, "bytes": usage.bytes}))
+    os.replace(tmp_file, cached)
+    return usage
+
+
+def entries_key(entry_points: dict[str, str]) -> bytes:
+    return json.dumps(sorted(entry_points.items())).encode()
+
+
+def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
+             entry_points: dict[str, str]) -> StackUsage:
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / "task.o"
         proc = subprocess.run([cc, *FLAGS, f"-I{include_dir.resolve()}", str(c_file.resolve()),
