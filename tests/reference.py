@@ -11,6 +11,8 @@ import pinocchio as pin
 from hybridgen.derive.models import Robot, build_robot, example_robot_urdf, load_urdf
 
 PANDA_FINGERS = ["panda_finger_joint1", "panda_finger_joint2"]
+# A regular Panda configuration (away from singularities and limits) to sample around.
+PANDA_READY = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
 
 
 def rel_err(a: np.ndarray, b: np.ndarray) -> float:

@@ -15,14 +15,15 @@ from hybridgen.derive.codegen import generate
 from hybridgen.derive.surfaces import parse_surface
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
-from hybridgen.runtime.surface_demos import (
+from hybridgen.runtime.scenarios.common import second_order_decay
+from hybridgen.runtime.scenarios.surfaces import (
     cole_scenario,
     figure8_trajectory,
+    numeric_surface,
     peg_trajectory,
-    second_order_decay,
     sphere_trajectory,
 )
-from hybridgen.runtime.surface_plant import SurfacePlant, SurfaceState
+from hybridgen.runtime.simulation import State, SurfacePlant
 
 from conftest import record_error
 from reference import rel_err
@@ -51,7 +52,7 @@ def modules():
 def _states(task, rng, count, spread=0.1):
     """Random states on the surface: u near the reference, random rates, q placed by
     Newton on Pinocchio's kinematics, q_dot consistent with ud."""
-    plant = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
+    plant = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
     q_ref, u_ref = EXAMPLES[task.name]
     out = []
     for _ in range(count):
@@ -60,7 +61,7 @@ def _states(task, rng, count, spread=0.1):
         q = plant.place(u, q_ref)
         _, J_A, _, _ = plant.kinematics(q, np.zeros(task.robot.nv))
         q_dot = np.linalg.solve(J_A, plant.J_r(u) @ ud)
-        out.append(SurfaceState(q, q_dot, u, ud))
+        out.append(State(q, q_dot, u, ud))
     return plant, out
 
 
@@ -97,7 +98,7 @@ def test_surface_coordinates_from_the_measured_pose(name, tasks, modules):
     worst = 0.0
     for s in states:
         out = module["surface_coordinates"](q=s.q, q_dot=s.v)
-        worst = max(worst, rel_err(out["u"], s.u), rel_err(out["u_dot"], s.ud))
+        worst = max(worst, rel_err(out["u"], s.y), rel_err(out["u_dot"], s.y_dot))
         assert out["residual"].item() < 1e-10
     record_error(name, "u, u_dot from q, q_dot", worst, 30)
     assert worst < 1e-10
@@ -112,9 +113,9 @@ def test_surface_dynamics_15_matches_the_plant(name, tasks, modules):
     worst = 0.0
     for s in states:
         tau = 20 * rng.standard_normal(task.robot.nv)
-        out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.u, u_dot=s.ud, tau=tau)
+        out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.y, u_dot=s.y_dot, tau=tau)
         dyn = plant.solve(s, tau, stabilize=False)
-        worst = max(worst, rel_err(out["u_ddot"], dyn.udd), rel_err(out["lambda"], dyn.lam))
+        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot), rel_err(out["lambda"], dyn.lam))
     record_error(name, "(15) u_ddot, lambda vs plant", worst, 30)
     assert worst < 1e-9
 
@@ -130,7 +131,7 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
     r, k = task.surface.r, task.surface.m - task.surface.r
     worst = 0.0
     for s in states:
-        u_d, u_dot_d, u_ddot_d = (s.u + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
+        u_d, u_dot_d, u_ddot_d = (s.y + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
                             rng.standard_normal(r))
         lambda_d, z = rng.standard_normal(k), rng.standard_normal(k)
         gains = {"k_p": rng.uniform(10, 200, 1), "k_v": rng.uniform(5, 30, 1),
@@ -140,12 +141,12 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
                                      lambda_d=lambda_d, f_meas=f_meas, z=z, dt=np.array([1e-3]),
                                      **gains)
         dyn = plant.solve(s, out["tau"], stabilize=False)
-        commanded = u_ddot_d + gains["k_v"] * (u_dot_d - s.ud) + gains["k_p"] * (u_d - s.u)
-        worst = max(worst, rel_err(dyn.udd, commanded),
+        commanded = u_ddot_d + gains["k_v"] * (u_dot_d - s.y_dot) + gains["k_p"] * (u_d - s.y)
+        worst = max(worst, rel_err(dyn.u_ddot, commanded),
                     rel_err(dyn.lam, lambda_d + gains["k_f"] * out["z_next"]))
         # lambda from the measured wrench: B^+ P^T f_meas (the generalized force dual to X)
         _, _, _, P_T = plant.kinematics(s.q, s.v)
-        B = plant.B(s.u)
+        B = plant.B(s.y)
         assert rel_err(out["lambda"], np.linalg.lstsq(B, P_T @ f_meas, rcond=None)[0]) < 1e-9
     record_error(name, "Theorem 3: (19), (23) on plant", worst, 30)
     assert worst < 1e-9

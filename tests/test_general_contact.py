@@ -17,12 +17,13 @@ from hybridgen.derive.contact import force_transform, motion_transform
 from hybridgen.derive.models import load_urdf
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import StatusError, load
-from hybridgen.runtime.contact_demos import PANDA_READY, rod_scenario
-from hybridgen.runtime.contact_plant import ContactPlant, PlantState, TranslatingEnvironment, Vertex
+from hybridgen.runtime.scenarios.contact import rod_scenario
+from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment, Vertex
 
 from conftest import record_error
 from reference import (
     PANDA_FINGERS,
+    PANDA_READY,
     random_configuration,
     random_contact,
     random_spd,
@@ -126,20 +127,20 @@ def test_contact_dynamics_match_the_kkt_plant(environment, tasks, modules):
     rng = np.random.default_rng(8)
     worst = {"alpha": 0.0, "f_c": 0.0, "theta_dot_prime": 0.0, "(19) = T beta_dot": 0.0}
     for _ in range(40):
-        state = PlantState(PANDA_READY + 0.2 * rng.standard_normal(7), rng.standard_normal(7),
-                           0.01 * rng.standard_normal(), rng.standard_normal())
+        state = State(PANDA_READY + 0.2 * rng.standard_normal(7), rng.standard_normal(7),
+                      0.01 * rng.standard_normal(1), rng.standard_normal(1))
         plant = ContactPlant(robot.model, robot.frame, vertices, state, environment)
         env = environment
-        v_e = env.v_e(state.sd) if env else np.zeros(6)
+        v_e = env.v_e(state.y_dot) if env else np.zeros(6)
         Phi_e = env.Phi_e() if env else np.zeros((6, 6))
-        b_e = env.b_e(0.0, state.s, state.sd) if env else np.zeros(6)
+        b_e = env.b_e(0.0, state.y, state.y_dot) if env else np.zeros(6)
         c = module["contact"](q=state.q, q_dot=state.v, v_e=v_e)
         f = 20.0 * rng.standard_normal(6)
         J = module["dynamics"](q=state.q, q_dot=state.v)["J"]
         dyn = plant.solve(0.0, state, J.T @ f, stabilize=False)
         cd = module["contact_dynamics"](q=state.q, q_dot=state.v, f=f, N=c["N"], T=c["T"],
                                         T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e, b_e=b_e)
-        a_e = env.w * dyn.sdd if env else np.zeros(6)
+        a_e = env.a_e(dyn.s_ddot) if env else np.zeros(6)
         worst["alpha"] = max(worst["alpha"], rel_err(cd["alpha"], dyn.alpha))
         worst["f_c"] = max(worst["f_c"], rel_err(cd["f_c"], dyn.f_c))
         worst["theta_dot_prime"] = max(worst["theta_dot_prime"], rel_err(

@@ -15,14 +15,14 @@ from hybridgen.derive.grasp import GraspError, grasp_matrix, parse_grasp
 from hybridgen.derive.models import example_robot_urdf
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.hand_plant import HandPlant, HandState
-from hybridgen.runtime.surface_demos import (
+from hybridgen.runtime.scenarios.common import second_order_decay
+from hybridgen.runtime.scenarios.surfaces import (
     HAND_REFERENCE_Q,
     hand_scenario,
+    numeric_surface,
     pen_figure8,
-    second_order_decay,
 )
-from hybridgen.runtime.surface_plant import SurfacePlant
+from hybridgen.runtime.simulation import HandPlant, State, SurfacePlant
 
 from conftest import record_error
 from reference import rel_err
@@ -43,7 +43,7 @@ def module():
 
 @pytest.fixture(scope="module")
 def plant(task):
-    shape = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
+    shape = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
     u0 = np.zeros(5)
     return HandPlant(task.robot.model, task.grasp, shape.B(u0)[:3, 0], shape.phi(u0)[:3]), shape
 
@@ -52,7 +52,7 @@ def _consistent_states(task, plant, rng, count):
     """Random object poses on the plane and random object twists tangent to it; the hand placed
     on the contact points with q' = J^-1 J_oc v_o (velocity-consistent grasp)."""
     hand_plant, shape = plant
-    tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
+    tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
     out = []
     for _ in range(count):
         u = np.array([0.02, 0.02, 0.2, 0.2, 0.2]) * rng.uniform(-1, 1, 5)
@@ -64,7 +64,7 @@ def _consistent_states(task, plant, rng, count):
                                        hand_plant.tips)
         _, J_oc, _ = hand_plant.points(hand_plant.obj, hand_plant.od, qo, vo,
                                         hand_plant.contacts)
-        out.append((HandState(q, np.linalg.solve(J_h, J_oc @ vo), qo, vo), u, ud))
+        out.append((State(q, np.linalg.solve(J_h, J_oc @ vo), qo, vo), u, ud))
     return out
 
 
@@ -116,14 +116,14 @@ def test_grasp_function_against_pinocchio(task, module, plant):
     """G (30), the hand Jacobian (32), the tool pose X_s and the object twist Y measured from
     the fingertips equal the plant's object state."""
     hand_plant, _ = plant
-    tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
+    tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
     worst = 0.0
     for state, u, ud in _consistent_states(task, plant, np.random.default_rng(1), 20):
         out = module["grasp"](q=state.q, q_dot=state.v)
-        pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.qo)
+        pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.y)
         oMo = hand_plant.od.oMi[1]
-        X, J_A, _, _ = tool.kinematics(state.qo, state.vo)
-        Y = np.concatenate([oMo.rotation @ state.vo[:3], oMo.rotation @ state.vo[3:]])
+        X, J_A, _, _ = tool.kinematics(state.y, state.y_dot)
+        Y = np.concatenate([oMo.rotation @ state.y_dot[:3], oMo.rotation @ state.y_dot[3:]])
         _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, state.q, state.v,
                                        hand_plant.tips)
         worst = max(worst, rel_err(out["G"], grasp_matrix(task.grasp.contacts, oMo.rotation)),
@@ -148,9 +148,9 @@ def _control(module, state, rng):
 
 def _true_udd(task, plant, state, dyn, u, ud):
     hand_plant, shape = plant
-    tool = SurfacePlant(hand_plant.obj, "tool", task.surface)
-    _, J_A, JAdot_vo, _ = tool.kinematics(state.qo, state.vo)
-    return np.linalg.lstsq(shape.J_r(u), J_A @ dyn.vdo + JAdot_vo, rcond=None)[0]
+    tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
+    _, J_A, JAdot_vo, _ = tool.kinematics(state.y, state.y_dot)
+    return np.linalg.lstsq(shape.J_r(u), J_A @ dyn.v_dot_o + JAdot_vo, rcond=None)[0]
 
 
 def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
@@ -292,12 +292,12 @@ def test_erratum_41_42_drop_velocity_product_terms(task, plant):
     free-flyer acceleration (whose centre of mass accelerates by w x v) confirm it."""
     hand_plant, _ = plant
     state, _, _ = _consistent_states(task, plant, np.random.default_rng(6), 1)[0]
-    state.vo[3:] = [0.5, -0.3, 0.8]  # a clear angular velocity
-    _, _, drift = hand_plant.points(hand_plant.obj, hand_plant.od, state.qo, state.vo,
+    state.y_dot[3:] = [0.5, -0.3, 0.8]  # a clear angular velocity
+    _, _, drift = hand_plant.points(hand_plant.obj, hand_plant.od, state.y, state.y_dot,
                                      hand_plant.contacts)
-    pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.qo)
+    pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.y)
     R = hand_plant.od.oMi[1].rotation
-    w, v = R @ state.vo[3:], R @ state.vo[:3]
+    w, v = R @ state.y_dot[3:], R @ state.y_dot[:3]
     expected = np.concatenate([np.cross(w, v) + np.cross(w, np.cross(w, R @ c))
                                for c in task.grasp.contacts])
     assert np.abs(drift).max() > 1e-3

@@ -1,5 +1,5 @@
-"""The simulation plants (runtime/contact_plant.py, surface_plant.py, hand_plant.py) on their
-own: with zero torque and no damping the constrained systems are conservative, so their total
+"""The simulation plants (runtime/simulation: contact, surface, grasp) on their own: with zero
+torque and no damping the constrained systems are conservative, so their total
 energy (Pinocchio's kinetic and potential energies, plus the environment's spring) must stay
 constant, and the constraints must hold."""
 
@@ -11,21 +11,19 @@ import numpy as np
 import pinocchio as pin
 
 from hybridgen.derive.task import load_task
-from hybridgen.runtime.contact_demos import PANDA_READY
-from hybridgen.runtime.contact_plant import (
+from hybridgen.runtime.scenarios.surfaces import HAND_REFERENCE_Q, numeric_surface
+from hybridgen.runtime.simulation import (
     ContactPlant,
-    PlantState,
+    HandPlant,
+    State,
+    SurfacePlant,
     TranslatingEnvironment,
     Vertex,
     simulate,
 )
-from hybridgen.runtime.hand_plant import HandPlant, HandState
-from hybridgen.runtime.hand_plant import simulate as simulate_hand
-from hybridgen.runtime.surface_demos import HAND_REFERENCE_Q
-from hybridgen.runtime.surface_plant import SurfacePlant, SurfaceState
-from hybridgen.runtime.surface_plant import simulate as simulate_surface
 
 from conftest import record_error
+from reference import PANDA_READY
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -42,13 +40,14 @@ def test_contact_plant_conserves_energy_with_a_moving_fixture():
     env = TranslatingEnvironment(2.0, 400.0, 0.0, [1.0, 0.0, 0.3])
     vertices = [Vertex(p, n) for p, n in zip(task.contact.positions, task.contact.normals,
                                              strict=True)]
-    state0 = PlantState(PANDA_READY.copy(), np.zeros(7), 0.01, 0.0)
+    state0 = State(PANDA_READY.copy(), np.zeros(7), np.array([0.01]), np.zeros(1))
     plant = ContactPlant(model, task.robot.frame, vertices, state0, env)
-    samples = simulate(plant, lambda t, x: np.zeros(7), state0, 1e-3, 0.3)
+    traj = simulate(plant, lambda t, x: np.zeros(7), state0, 1e-3, 0.3)
+    samples = list(zip(traj.t, traj.states, strict=True))
 
-    def total(x: PlantState) -> float:
-        return (_energy(model, x.q, x.v) + 0.5 * env.stiffness * x.s**2
-                + 0.5 * env.mass * x.sd**2)
+    def total(x: State) -> float:
+        return (_energy(model, x.q, x.v) + 0.5 * env.stiffness * x.y[0]**2
+                + 0.5 * env.mass * x.y_dot[0]**2)
 
     energies = np.array([total(x) for _, x in samples])
     drift = float(np.abs(energies - energies[0]).max())
@@ -67,32 +66,32 @@ def test_surface_plant_conserves_kinetic_energy_without_gravity():
     model = task.robot.model.copy()
     model.gravity = pin.Motion.Zero()
     data = model.createData()
-    plant = SurfacePlant(model, task.robot.frame, task.surface)
+    plant = SurfacePlant(model, task.robot.frame, numeric_surface(task.surface))
     u0, ud0 = np.zeros(3), np.array([0.4, -0.3, 0.5])
     q0 = plant.place(u0, np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]))
     _, J_A, _, _ = plant.kinematics(q0, np.zeros(6))
     v0 = np.linalg.solve(J_A, plant.J_r(u0) @ ud0)
-    states = simulate_surface(plant, lambda t, x: np.zeros(6), SurfaceState(q0, v0, u0, ud0),
-                              1e-3, 0.5)
+    states = simulate(plant, lambda t, x: np.zeros(6), State(q0, v0, u0, ud0), 1e-3,
+                      0.5).states
     kinetic = np.array([pin.computeKineticEnergy(model, data, x.q, x.v) for x in states])
     drift = float(np.abs(kinetic - kinetic[0]).max() / kinetic[0])
     record_error("ur5_sphere", "plant kinetic energy drift", drift, len(states))
     assert drift < 1e-6
-    assert np.abs(states[-1].u - u0).max() > 0.1  # it did move along the surface
+    assert np.abs(states[-1].y - u0).max() > 0.1  # it did move along the surface
     assert max(np.linalg.norm(plant.error(x)) for x in states) < 1e-8
 
 
 def test_hand_plant_conserves_energy():
     task = load_task(ROOT / "tasks" / "hand_pen.toml")
-    shape = SurfacePlant(task.robot.model, task.robot.frame, task.surface)
+    shape = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
     plant = HandPlant(task.robot.model, task.grasp, shape.B(np.zeros(5))[:3, 0],
                       shape.phi(np.zeros(5))[:3])
     q0, qo0 = plant.place(shape.phi(np.zeros(5)), HAND_REFERENCE_Q)
-    states = simulate_hand(plant, lambda t, x: np.zeros(9),
-                           HandState(q0, np.zeros(9), qo0, np.zeros(6)), 5e-4, 0.1)
+    states = simulate(plant, lambda t, x: np.zeros(9), State(q0, np.zeros(9), qo0, np.zeros(6)),
+                      5e-4, 0.1).states
 
-    def total(x: HandState) -> float:
-        return _energy(plant.hand, x.q, x.v) + _energy(plant.obj, x.qo, x.vo)
+    def total(x: State) -> float:
+        return _energy(plant.hand, x.q, x.v) + _energy(plant.obj, x.y, x.y_dot)
 
     energies = np.array([total(x) for x in states])
     kinetic = max(float(pin.computeKineticEnergy(plant.hand, plant.hand.createData(), x.q, x.v))

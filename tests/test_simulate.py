@@ -1,4 +1,5 @@
-"""hybridgen.runtime.simulate and demos: the Pinocchio plant, and generated code in closed loop."""
+"""hybridgen.runtime.simulation and scenarios.tracking: the Pinocchio plant, and generated code in
+closed loop."""
 
 from __future__ import annotations
 
@@ -10,40 +11,42 @@ import pytest
 
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.demos import computed_torque, plot_tracking
-from hybridgen.runtime.simulate import PinocchioPlant, simulate
+from hybridgen.runtime.scenarios.plots import plot_tracking
+from hybridgen.runtime.scenarios.tracking import computed_torque
+from hybridgen.runtime.simulation import RobotPlant, State, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_passive_plant_conserves_energy():
     model = load_task(ROOT / "tasks/double_pendulum.toml").robot.model
-    plant = PinocchioPlant(model)
+    plant = RobotPlant(model)
     data = model.createData()
 
     def energy(q, v):
         return pin.computeKineticEnergy(model, data, q, v) + pin.computePotentialEnergy(
             model, data, q)
 
-    res = simulate(plant, lambda t, q, v: np.zeros(2), np.array([1.0, -0.5]), np.zeros(2),
+    res = simulate(plant, lambda t, x: np.zeros(2), State(np.array([1.0, -0.5]), np.zeros(2)),
                    1e-3, 2.0)
-    e = np.array([energy(q, v) for q, v in zip(res.q, res.q_dot, strict=True)])
+    e = np.array([energy(q, v) for q, v in zip(res.q, res.v, strict=True)])
     # RK4 at 1 kHz: measured drift 2.5e-6 over 2 s; explicit Euler would drift ~1e-2.
     assert np.ptp(e) / abs(e[0]) < 1e-5
     assert np.ptp(res.q[:, 0]) > 1.0  # it did swing
 
 
 def test_simulate_rejects_bad_controller_output():
-    plant = PinocchioPlant(load_task(ROOT / "tasks/double_pendulum.toml").robot.model)
+    plant = RobotPlant(load_task(ROOT / "tasks/double_pendulum.toml").robot.model)
+    rest = State(np.zeros(2), np.zeros(2))
     with pytest.raises(ValueError, match="invalid torque at t = 0.0000"):
-        simulate(plant, lambda t, q, v: np.full(2, np.nan), np.zeros(2), np.zeros(2), 1e-3, 0.1)
+        simulate(plant, lambda t, x: np.full(2, np.nan), rest, 1e-3, 0.1)
     with pytest.raises(ValueError, match="must be positive"):
-        simulate(plant, lambda t, q, v: np.zeros(2), np.zeros(2), np.zeros(2), 0.0, 0.1)
+        simulate(plant, lambda t, x: np.zeros(2), rest, 0.0, 0.1)
 
 
 @pytest.fixture(scope="module")
 def panda():
-    return load(ROOT / "generated/panda"), PinocchioPlant(
+    return load(ROOT / "generated/panda"), RobotPlant(
         load_task(ROOT / "tasks/panda.toml").robot.model)
 
 

@@ -12,8 +12,8 @@ import pytest
 
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.contact_demos import push_scenario
-from hybridgen.runtime.contact_plant import TranslatingEnvironment
+from hybridgen.runtime.scenarios.contact import push_scenario
+from hybridgen.runtime.simulation import TranslatingEnvironment
 
 from conftest import record_error
 from reference import random_configuration, random_contact, random_spd, random_spsd, rel_err

@@ -7,7 +7,7 @@ Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``).
 
     python -m hybridgen demo [--out DIR]
 
-runs the closed-loop demonstrations (``hybridgen.runtime.demos``) and saves their plots in DIR.
+runs the closed-loop demonstrations (``hybridgen.runtime.scenarios``) and saves their plots in DIR.
 """
 
 from __future__ import annotations
@@ -53,13 +53,14 @@ def _codegen(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
-    from hybridgen.runtime.demos import computed_torque, plot_tracking
-    from hybridgen.runtime.simulate import PinocchioPlant
+    from hybridgen.runtime.scenarios.plots import plot_tracking
+    from hybridgen.runtime.scenarios.tracking import computed_torque
+    from hybridgen.runtime.simulation import RobotPlant
 
     root = Path(args.root)
     for name in ("panda", "ur5"):
         task = load_task(root / "tasks" / f"{name}.toml")
-        demo = computed_torque(load(root / "generated" / name), PinocchioPlant(task.robot.model))
+        demo = computed_torque(load(root / "generated" / name), RobotPlant(task.robot.model))
         path = plot_tracking(demo, Path(args.out) / f"{name}_computed_torque.png",
                              f"{name}: computed-torque tracking with generated inverse_dynamics")
         t = demo.result.t
@@ -80,12 +81,14 @@ def _surface_demos(root: Path, out: Path) -> None:
     """Paper 001's three examples: Theorem 3's control law on the surface plant."""
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
-    from hybridgen.runtime.surface_demos import (
+    from hybridgen.runtime.scenarios.common import second_order_decay
+    from hybridgen.runtime.scenarios.plots import plot_cole, plot_hand
+    from hybridgen.runtime.scenarios.surfaces import (
         cole_scenario,
         figure8_trajectory,
+        hand_scenario,
         peg_trajectory,
-        plot_cole,
-        second_order_decay,
+        pen_figure8,
         sphere_trajectory,
     )
 
@@ -118,8 +121,6 @@ def _surface_demos(root: Path, out: Path) -> None:
               f"{np.abs(e_r[t > 1.0]).max():.1e}; identities (19) "
               f"{log['motion_identity'].max():.1e}, (23) {log['force_identity'].max():.1e}")
     print(f"constraint surfaces -> {plot_cole(logs, out / 'cole_001.png')}")
-    from hybridgen.runtime.surface_demos import hand_scenario, pen_figure8, plot_hand
-
     task = load_task(root / "tasks" / "hand_pen.toml")
     trajectory = pen_figure8()
     log = hand_scenario(load(root / "generated" / "hand_pen"), task, trajectory,
@@ -137,8 +138,9 @@ def _contact_demos(root: Path, out: Path) -> None:
     """Papers 000 (the rod of Fig. 1) and 004 (pushing on an unknown plate)."""
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
-    from hybridgen.runtime.contact_demos import plot_push, plot_rod, push_scenario, rod_scenario
-    from hybridgen.runtime.contact_plant import TranslatingEnvironment
+    from hybridgen.runtime.scenarios.contact import push_scenario, rod_scenario
+    from hybridgen.runtime.scenarios.plots import plot_push, plot_rod
+    from hybridgen.runtime.simulation import TranslatingEnvironment
 
     task = load_task(root / "tasks" / "panda_rod.toml")
     module = load(root / "generated" / "panda_rod")

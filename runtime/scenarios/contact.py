@@ -1,68 +1,60 @@
 """Closed-loop scenarios of papers 000 and 004 on the generated C, against ``ContactPlant``.
 
-``rod_scenario`` is 000's Fig. 1 task: the Panda holds a rod whose ends touch two faces along
+``rod_scenario`` is 000's Fig. 1 task: the robot holds a rod whose ends touch two faces along
 skew normals; the rod translates along n1 x n2 and turns about its own axis (both motions keep
 the vertices on their planes) while the contact forces follow alpha_d through the Fig. 5 loop.
 ``push_scenario`` is 004's task: the tool tip presses on a plate whose dynamics the controller
-does not know, while the tip slides along it. Both log, every sample, the quantities the
-papers make claims about; the tests assert on them and ``make demo`` plots them.
+does not know, while the tip slides along it. Both start at the task robot's
+``reference_configuration`` (or a given q0) and log, every sample, the quantities the papers
+make claims about; the tests assert on them and ``make demo`` plots them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
-from ..derive.task import Task
-from .contact_plant import (
+from ...derive.task import Task
+from ..core import GeneratedModule
+from ..simulation import (
+    ContactDynamics,
     ContactPlant,
-    Dynamics,
-    PlantState,
-    TranslatingEnvironment,
+    Environment,
+    State,
     Vertex,
     object_inertia,
     simulate,
 )
-from .core import GeneratedModule
-
-PANDA_READY = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+from .common import Log, pose_error, reference_configuration, relative
 
 
-@dataclass
-class Log:
-    """Per-sample records (lists of floats or arrays), keyed by name."""
-
-    rows: dict[str, list] = field(default_factory=dict)
-
-    def add(self, **values: object) -> None:
-        for key, value in values.items():
-            self.rows.setdefault(key, []).append(value)
-
-    def __getitem__(self, key: str) -> np.ndarray:
-        return np.asarray(self.rows[key])
+def vertices_of(task: Task, release_times: dict[int, float] | None = None) -> list[Vertex]:
+    """The task's face-vertex contacts (``[contact] vertices``) as plant vertices; vertex i is
+    released at ``release_times[i]`` (s, default never)."""
+    contact = task.contact
+    if contact is None or contact.positions is None or contact.normals is None:
+        raise ValueError(f"task '{task.name}' has no face-vertex contacts ([contact] vertices)")
+    times = release_times or {}
+    return [Vertex(p, n, times.get(i, float("inf")))
+            for i, (p, n) in enumerate(zip(contact.positions, contact.normals, strict=True))]
 
 
-def _pose_error(p_d: np.ndarray, R_d: np.ndarray, oMf: np.ndarray) -> np.ndarray:
-    """[p_d - p; log(R_d R^T)] (world axes)."""
-    R, p = oMf[:3, :3], oMf[:3, 3]
-    return np.concatenate([p_d - p, pin.log3(R_d @ R.T)])
-
-
-def _relative(a: np.ndarray, b: np.ndarray) -> float:
-    """|a - b| / max(|a|, |b|): the relative residual, 1 where one of them is zero."""
-    return float(np.linalg.norm(a - b)) / max(float(np.linalg.norm(a)),
-                                              float(np.linalg.norm(b)), 1e-300)
+def start_state(task: Task, q0: np.ndarray | None,
+                environment: Environment | None) -> State:
+    """At rest at q0 (default: the robot's ``reference_configuration``), s = 0."""
+    robot = task.robot
+    q = reference_configuration(robot.model, robot.frame_id) if q0 is None else q0
+    ne = environment.dim if environment else 0
+    return State(np.asarray(q, dtype=float).copy(), np.zeros(robot.nv), np.zeros(ne),
+                 np.zeros(ne))
 
 
 def rod_scenario(
     module: GeneratedModule,
     task: Task,
-    environment: TranslatingEnvironment | None = None,
+    environment: Environment | None = None,
     duration: float = 2.0,
     dt: float = 1e-3,
     release_time: float = float("inf"),
@@ -73,6 +65,7 @@ def rod_scenario(
     target_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
     unit_metrics: bool = False,
     monitor_threshold: float = 1e-3,
+    q0: np.ndarray | None = None,
 ) -> Log:
     """Run 000's Fig. 1 task; returns the log.
 
@@ -92,26 +85,28 @@ def rod_scenario(
     sample (exact instantaneous plant dynamics), the powers of Figs. 6-7, and the gaps.
     """
     ctrl = controller_module or module
+    vertices = vertices_of(task, {1: release_time})
     contact = task.contact
-    assert contact is not None and contact.positions is not None and contact.normals is not None
+    assert contact is not None and contact.normals is not None
+    assert contact.positions is not None
     if task.robot.payload is None:
         raise ValueError(f"task '{task.name}': the rod scenario needs [robot.payload] (the rod)")
     payload = task.robot.payload.spatial_inertia()
-    vertices = [Vertex(p, n, release_time if i == 1 else float("inf"))
-                for i, (p, n) in enumerate(zip(contact.positions, contact.normals, strict=True))]
-    state0 = PlantState(PANDA_READY.copy(), np.zeros(7))
+    state0 = start_state(task, q0, environment)
     plant = ContactPlant(task.robot.model, task.robot.frame, vertices, state0, environment)
     oMf0 = module["dynamics"](q=state0.q, q_dot=state0.v)["oMf"]
     n1, n2 = contact.normals[0], contact.normals[1]
     slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
-    rod_axis = oMf0[:3, 1]
+    axis = contact.positions[0] - contact.positions[1]
+    rod_axis = oMf0[:3, :3] @ (axis / np.linalg.norm(axis))
     amp, turn, w = 0.05, 0.3, 2.0
 
-    def desired(t: float, s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def desired(t: float, s: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         sn, cn = np.sin(w * t), np.cos(w * t)
         p = oMf0[:3, 3] + slide * amp * sn + np.asarray(target_offset)
         if environment is not None:
-            p = p + environment.w[:3] * s
+            p = p + environment.translation() @ s
         R = pin.exp3(rod_axis * turn * sn) @ oMf0[:3, :3]
         v = np.concatenate([slide * amp * w * cn, rod_axis * turn * w * cn])
         a = -w * w * np.concatenate([slide * amp * sn, rod_axis * turn * sn])
@@ -119,24 +114,24 @@ def rod_scenario(
 
     log = Log()
     z = np.zeros(contact.rank)
-    last: dict[str, Dynamics] = {}
+    last: dict[str, ContactDynamics] = {}
     tripped = False
     zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
 
-    def controller(t: float, x: PlantState) -> np.ndarray:
+    def controller(t: float, x: State) -> np.ndarray:
         nonlocal z, tripped
         env = environment
-        v_e = env.v_e(x.sd) if env else zeros6
+        v_e = env.v_e(x.y_dot) if env else zeros6
         Phi_e = env.Phi_e() if env else zeros66
-        b_e = env.b_e(t, x.s, x.sd) if env else zeros6
+        b_e = env.b_e(t, x.y, x.y_dot) if env else zeros6
         c = ctrl["contact"](q=x.q, q_dot=x.v, v_e=v_e)
         cd = ctrl["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, N=c["N"], T=c["T"],
                                       T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e, b_e=b_e)
         L0 = cd["Lambda_0"]
         kinematics = module["dynamics"](q=x.q, q_dot=x.v)
         oMf = kinematics["oMf"]
-        p_d, R_d, v_d, a_d = desired(t, x.s)
-        e = _pose_error(p_d, R_d, oMf)
+        p_d, R_d, v_d, a_d = desired(t, x.y)
+        e = pose_error(p_d, R_d, oMf)
         theta_dot_prime_u = a_d + kd * (v_d - c["theta"]) + kp * e - c["T_dot_beta"]
         alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * t), 8.0])
         L0o = object_inertia(payload, oMf[:3, :3])
@@ -162,17 +157,18 @@ def rod_scenario(
                  + cd["mu_p"])
             tau = kinematics["J"].T @ f
         dyn = plant.solve(t, x, tau, stabilize=False)
-        a_e = environment.w * dyn.sdd if environment else zeros6
+        a_e = environment.a_e(dyn.s_ddot) if environment else zeros6
         theta_dot_prime = dyn.frame_acceleration - a_e - c["T_dot_beta"]
         last["dyn"] = dyn
         log.add(t=t, pose_error=np.linalg.norm(e[:3]), orientation_error=np.linalg.norm(e[3:]),
                 alpha=dyn.alpha, alpha_d=alpha_d, alpha_meas=fl["alpha_meas"],
-                motion_residual=_relative(theta_dot_prime, out["theta_dot_prime_cmd"]),
-                force_residual=_relative(dyn.f_c, out["f_c_cmd"]),
+                motion_residual=relative(theta_dot_prime, out["theta_dot_prime_cmd"]),
+                force_residual=relative(dyn.f_c, out["f_c_cmd"]),
                 power=fl["power"].item(), power_projected=fl["power_projected"].item(),
                 power_end_effector=float((c["theta"] + v_e) @ (c["N"] @ fl["alpha_meas"])),
                 gap=np.abs(plant.gaps(t, x)).max() if plant.active(t) else 0.0,
-                separation=plant.separation(x, 1), s=x.s, contact_lost=tripped)
+                separation=plant.separation(x, 1), s=x.y[0] if x.y.size else 0.0,
+                contact_lost=tripped)
         return tau
 
     simulate(plant, controller, state0, dt, duration)
@@ -182,13 +178,14 @@ def rod_scenario(
 def push_scenario(
     module: GeneratedModule,
     task: Task,
-    environment: TranslatingEnvironment,
+    environment: Environment,
     duration: float = 1.5,
     dt: float = 1e-3,
     kp: float = 400.0,
     kd: float = 40.0,
     force_gain: float = 2.0,
     u_f_target: Callable[[float], float] = lambda t: 15.0,
+    q0: np.ndarray | None = None,
 ) -> Log:
     """Run 004's task: one vertex (the tool tip) on a plate with unknown mass-spring-damper
     dynamics; the tip slides on the plate and turns, the controller (13) knows nothing of the
@@ -196,10 +193,10 @@ def push_scenario(
     u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus
     integral action on the measured contact force). Logged: tangential tracking error, contact
     force, plate motion and the residuals of (14) and (15)."""
+    vertices = vertices_of(task)
     contact = task.contact
-    assert contact is not None and contact.positions is not None and contact.normals is not None
-    vertices = [Vertex(p, n) for p, n in zip(contact.positions, contact.normals, strict=True)]
-    state0 = PlantState(PANDA_READY.copy(), np.zeros(7))
+    assert contact is not None and contact.normals is not None
+    state0 = start_state(task, q0, environment)
     plant = ContactPlant(task.robot.model, task.robot.frame, vertices, state0, environment)
     oMf0 = module["dynamics"](q=state0.q, q_dot=state0.v)["oMf"]
     normal = contact.normals[0]
@@ -211,7 +208,7 @@ def push_scenario(
     integral = 0.0
     last: dict[str, float] = {}
 
-    def controller(t: float, x: PlantState) -> np.ndarray:
+    def controller(t: float, x: State) -> np.ndarray:
         nonlocal integral
         c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)  # the plate's motion is unknown
         S1, T2 = c["T"], c["N"].reshape(6, -1)
@@ -220,11 +217,11 @@ def push_scenario(
         p_d = oMf0[:3, 3] + slide * amp * sn
         v_d = np.concatenate([slide * amp * w * cn, zeros6[:3]])
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
-        e = _pose_error(p_d, oMf0[:3, :3], oMf)
+        e = pose_error(p_d, oMf0[:3, :3], oMf)
         a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
         probe = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2,
                                               u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
-                                              tau_0=np.zeros(7))
+                                              tau_0=np.zeros(task.robot.nv))
         u_m = probe["T1"].T @ a_cmd
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
@@ -242,89 +239,10 @@ def push_scenario(
         e_t = e[:3] - normal * (normal @ e[:3])
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(out["T1"].T @ e),
-                orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.s,
-                motion_residual=_relative(a1, u_m),
-                force_residual=_relative(combined, u_f))
+                orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
+                motion_residual=relative(a1, u_m),
+                force_residual=relative(combined, u_f))
         return out["tau"]
 
     simulate(plant, controller, state0, dt, duration)
     return log
-
-
-
-
-def plot_rod(logs: dict[str, Log], path: str | Path, title: str) -> Path:
-    """Contact forces (alpha vs alpha_d), motion tracking, decoupling residuals and the powers
-    of Figs. 6-7, one column per run."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(4, len(logs), figsize=(5 * len(logs), 10), sharex="col",
-                             squeeze=False)
-    for col, (label, log) in enumerate(logs.items()):
-        t = log["t"]
-        ax = axes[0, col]
-        ax.plot(t, log["alpha"], lw=1.5)
-        ax.plot(t, log["alpha_d"], "k--", lw=1)
-        ax.set_ylabel("α [N]: contact 1, 2 (-- α_d)")
-        ax.set_title(f"{title}: {label}")
-        ax = axes[1, col]
-        ax.semilogy(t, log["pose_error"] + 1e-12, label="position [m]")
-        ax.semilogy(t, log["orientation_error"] + 1e-12, label="orientation [rad]")
-        ax.set_ylabel("tracking error")
-        ax.legend(loc="upper right")
-        ax = axes[2, col]
-        ax.semilogy(t, log["motion_residual"] + 1e-17, label="|θ̇' − Ω_m θ̇'_u| / |.|  (24)")
-        ax.semilogy(t, log["force_residual"] + 1e-17, label="|f_c − Ω_f f_c_u| / |.|  (25)")
-        ax.set_ylabel("decoupling residual")
-        ax.legend(loc="upper right")
-        ax = axes[3, col]
-        ax.plot(t, log["power"], lw=1, label="θᵀ f_meas")
-        ax.plot(t, log["power_projected"], lw=1.5, label="θᵀ Ω_f(Λ_0o) f_meas")
-        ax.set_ylabel("power [W]")
-        ax.set_xlabel("t [s]")
-        ax.legend(loc="upper right")
-    return save_figure(fig, path)
-
-
-def plot_push(logs: dict[str, Log], path: str | Path, title: str) -> Path:
-    """004: contact force, plate motion and the motion channel on plates of different
-    dynamics."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    for label, log in logs.items():
-        t = log["t"]
-        axes[0].plot(t, log["alpha"], lw=1.2, label=label)
-        axes[1].plot(t, 1e3 * log["s"], lw=1.2, label=label)
-        axes[2].semilogy(t, log["motion_channel_error"] + 1e-12, lw=1.2, label=label)
-    axes[0].axhline(15.0, color="k", ls="--", lw=1)
-    axes[0].set_ylabel("contact force α [N] (-- target)")
-    axes[0].set_title(title)
-    axes[1].set_ylabel("plate displacement s [mm]")
-    axes[2].set_ylabel("motion channel |T1ᵀ e|")
-    axes[2].set_xlabel("t [s]")
-    for ax in axes:
-        ax.legend(loc="upper right")
-    return save_figure(fig, path)
-
-
-def save_figure(fig: Any, path: str | Path) -> Path:
-    """Lay out, write (PNG, 110 dpi, parent folders created) and close a matplotlib figure."""
-    import matplotlib.pyplot as plt
-
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-__all__ = ["Log", "PANDA_READY", "plot_push", "plot_rod", "push_scenario", "rod_scenario",
-           "save_figure"]

@@ -1,0 +1,11 @@
+"""hybridgen.runtime.scenarios: closed loops of a task's generated controllers on the plants
+of ``hybridgen.runtime.simulation``, their plots and summaries; the only runtime code that
+imports ``hybridgen.derive`` (for the Task and the sympy surfaces).
+
+- ``tracking``: computed torque with ``inverse_dynamics``.
+- ``contact``: 000's rod (``rod_scenario``) and 004's push (``push_scenario``).
+- ``surfaces``: 001's examples (``cole_scenario``) and the hand (``hand_scenario``).
+- ``closed_loop``: ``hybridgen simulate``: any task with a control function, measured against
+  the error decay the scheme predicts.
+- ``plots``: the figures.
+"""

@@ -1,0 +1,47 @@
+"""hybridgen.runtime.simulation: Pinocchio plants for any robot, one integrator, one loop.
+
+The plant is the task's Pinocchio robot (``RobotPlant``: ABA) or the robot with one piece it
+acts on, each a KKT system over the same ``State`` (q, v and the piece's coordinates y,
+y_dot): face-vertex contacts with a fixed or moving environment body (``ContactPlant``,
+``Environment``, ``TranslatingEnvironment``; papers 000, 004), a constraint surface
+(``SurfacePlant``, ``Surface``; 001) or a grasped object on a plane (``HandPlant``; 001
+Sec. 5). ``simulate`` closes a sampled loop on any of them with ``rk4_step`` (RK4, torque held
+over the sample, q on the configuration manifold). Imports neither casadi, sympy nor
+``hybridgen.derive``: the scenarios hand it numbers and callables.
+"""
+
+from .contact import (
+    ContactDynamics,
+    ContactPlant,
+    Environment,
+    TranslatingEnvironment,
+    Vertex,
+    object_inertia,
+)
+from .grasp import Grasp, HandDynamics, HandPlant, object_model
+from .integrator import Controller, State, System, Trajectory, rk4_step, simulate
+from .robot import RobotPlant
+from .surface import Surface, SurfaceDynamics, SurfacePlant
+
+__all__ = [
+    "ContactDynamics",
+    "ContactPlant",
+    "Controller",
+    "Environment",
+    "Grasp",
+    "HandDynamics",
+    "HandPlant",
+    "RobotPlant",
+    "State",
+    "Surface",
+    "SurfaceDynamics",
+    "SurfacePlant",
+    "System",
+    "Trajectory",
+    "TranslatingEnvironment",
+    "Vertex",
+    "object_inertia",
+    "object_model",
+    "rk4_step",
+    "simulate",
+]

@@ -1,0 +1,241 @@
+"""A robot in frictionless contact with an environment body (papers 000 and 004).
+
+The robot (a Pinocchio model, payload included) touches one environment body through
+face-vertex contacts (``Vertex``: a vertex fixed to the operational frame on a face fixed to
+the environment, 000 Fig. 1). The body is fixed or moves with its own dynamics
+(``Environment``; ``TranslatingEnvironment``: a prismatic mass-spring-damper); its coordinates
+s (ne) are the plant state's y. Each vertex is a Pinocchio frame: its constraint row
+n^T J_c(q) and drift n^T a_c(q, q_dot, 0) come from ``getFrameJacobian`` and
+``getFrameClassicalAcceleration``, and the constrained dynamics is the KKT system
+
+    [ M     0      Jn^T ] [q_ddot]   [ tau - h                           ]
+    [ 0     M_e   -W^T  ] [s_ddot] = [ F_e(t, s, s_dot)                  ]
+    [ Jn   -W      0    ] [alpha ]   [ -drift - 2 w_b g_dot - w_b^2 g    ]
+
+(Jn: rows n_i^T J_ci; W: rows n_i^T D with D (3 x ne) the faces' translation per unit s;
+g: gaps; Baumgarte stabilisation with natural frequency w_b on the integrated trajectory only,
+``solve(..., stabilize=False)`` gives the exact instantaneous dynamics for checks).
+alpha_i >= 0 is the force the robot applies to face i along n_i. A vertex can be released at
+``release_time`` (the face is withdrawn).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from .integrator import State
+
+
+@dataclass(frozen=True)
+class Vertex:
+    """A vertex at ``position`` (operational-frame coordinates, m) on a face with unit
+    ``normal`` (world axes, the direction in which the robot pushes); released at
+    ``release_time`` (s)."""
+
+    position: Sequence[float]
+    normal: Sequence[float]
+    release_time: float = float("inf")
+
+
+class Environment(Protocol):
+    """The faces' body, with coordinates s (``dim``): M_e s_ddot = F_e(t, s, s_dot) +
+    D^T sum_i alpha_i n_i; the faces translate by D s (D: ``translation``, 3 x dim). In the
+    coordinates of 000 Eq. (14): v_e (6), a_e = Phi_e f_c + b_e (6 x 6, 6)."""
+
+    dim: int
+
+    def mass_matrix(self) -> np.ndarray: ...
+
+    def generalized_force(self, t: float, s: np.ndarray, s_dot: np.ndarray) -> np.ndarray: ...
+
+    def translation(self) -> np.ndarray: ...
+
+    def v_e(self, s_dot: np.ndarray) -> np.ndarray: ...
+
+    def a_e(self, s_ddot: np.ndarray) -> np.ndarray: ...
+
+    def Phi_e(self) -> np.ndarray: ...
+
+    def b_e(self, t: float, s: np.ndarray, s_dot: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class TranslatingEnvironment:
+    """The faces' fixture: ``mass`` (kg) on a prismatic slide along the unit ``direction``
+    (world), spring ``stiffness`` (N/m) and damper ``damping`` (N s/m) to the ground, external
+    ``force(t)`` (N): m s'' + c s' + k s = sum_i alpha_i n_i . d + F(t) (s: 1).
+
+    000 Eq. (14): v_e = w s', Phi_e = w w^T / m (rank 1), b_e = w (F - k s - c s') / m with
+    w = [d; 0]."""
+
+    mass: float
+    stiffness: float
+    damping: float
+    direction: Sequence[float]
+    force: Callable[[float], float] = field(default=lambda t: 0.0)
+    dim: int = 1
+
+    @property
+    def w(self) -> np.ndarray:
+        d = np.asarray(self.direction, dtype=float)
+        return np.concatenate([d / np.linalg.norm(d), np.zeros(3)])
+
+    def mass_matrix(self) -> np.ndarray:
+        return np.array([[self.mass]])
+
+    def generalized_force(self, t: float, s: np.ndarray, s_dot: np.ndarray) -> np.ndarray:
+        return np.array([self.force(t) - self.stiffness * s[0] - self.damping * s_dot[0]])
+
+    def translation(self) -> np.ndarray:
+        return self.w[:3, None]
+
+    def v_e(self, s_dot: np.ndarray) -> np.ndarray:
+        return self.w * s_dot[0]
+
+    def a_e(self, s_ddot: np.ndarray) -> np.ndarray:
+        return self.w * s_ddot[0]
+
+    def Phi_e(self) -> np.ndarray:
+        return np.outer(self.w, self.w) / self.mass
+
+    def b_e(self, t: float, s: np.ndarray, s_dot: np.ndarray) -> np.ndarray:
+        return self.w * self.generalized_force(t, s, s_dot)[0] / self.mass
+
+
+@dataclass(frozen=True)
+class ContactDynamics:
+    """Instantaneous constrained dynamics: q_ddot (nv), s_ddot (ne), contact force magnitudes
+    alpha (N, one per vertex, 0 when released), the contact wrench f_c (6, LWA at the
+    operational frame) and the frame's classical acceleration theta_dot = J q_ddot +
+    J_dot q_dot (6)."""
+
+    q_ddot: np.ndarray
+    s_ddot: np.ndarray
+    alpha: np.ndarray
+    f_c: np.ndarray
+    frame_acceleration: np.ndarray
+
+
+class ContactPlant:
+    """Robot ``model`` (operational frame ``frame``) touching ``vertices``; the environment is
+    fixed (``environment=None``, y empty) or an ``Environment`` (y = s). The touch points are
+    taken at ``reference``: gaps are measured from there."""
+
+    y_model: pin.Model | None = None
+
+    def __init__(self, model: pin.Model, frame: str, vertices: Sequence[Vertex],
+                 reference: State, environment: Environment | None = None,
+                 baumgarte: float = 50.0):
+        self.model = model.copy()
+        self.frame_id = self.model.getFrameId(frame)
+        op = self.model.frames[self.frame_id]
+        self.vertices = list(vertices)
+        self.normals = [np.asarray(v.normal, float) / np.linalg.norm(v.normal)
+                        for v in self.vertices]
+        self.vertex_ids = []
+        for i, vertex in enumerate(self.vertices):
+            placement = op.placement * pin.SE3(np.eye(3), np.asarray(vertex.position, float))
+            self.vertex_ids.append(self.model.addFrame(
+                pin.Frame(f"hybridgen_vertex_{i}", op.parentJoint, placement,
+                          pin.FrameType.OP_FRAME)))
+        self.data = self.model.createData()
+        self.environment = environment
+        self.D = environment.translation() if environment else np.zeros((3, 0))
+        self.baumgarte = baumgarte
+        pin.framesForwardKinematics(self.model, self.data, reference.q)
+        self._touch = [self.data.oMf[f].translation.copy() for f in self.vertex_ids]
+        self._s0 = np.asarray(reference.y, dtype=float)
+
+    def active(self, t: float) -> list[int]:
+        return [i for i, v in enumerate(self.vertices) if t < v.release_time]
+
+    def _separation(self, x: State, i: int) -> float:
+        """n_i . (c_i - c_i0 - D (s - s0)) from the frame placements already in ``data``."""
+        return float(self.normals[i] @ (self.data.oMf[self.vertex_ids[i]].translation
+                                        - self._touch[i] - self.D @ (x.y - self._s0)))
+
+    def gaps(self, t: float, x: State) -> np.ndarray:
+        """n_i . (c_i - c_i0 - D (s - s0)) (m) for the active vertices (0 on the constraint)."""
+        pin.framesForwardKinematics(self.model, self.data, x.q)
+        return np.array([self._separation(x, i) for i in self.active(t)])
+
+    def separation(self, x: State, i: int) -> float:
+        """Signed distance (m) of vertex i from its face, released or not (negative: the
+        vertex has moved off the face, against n_i)."""
+        pin.framesForwardKinematics(self.model, self.data, x.q)
+        return self._separation(x, i)
+
+    def solve(self, t: float, x: State, tau: np.ndarray, stabilize: bool = True
+              ) -> ContactDynamics:
+        """The KKT system of the module docstring at (t, x) under tau (nv)."""
+        model, data = self.model, self.data
+        q, v = x.q, x.v
+        nv = model.nv
+        pin.computeAllTerms(model, data, q, v)
+        pin.forwardKinematics(model, data, q, v, np.zeros(nv))
+        pin.updateFramePlacements(model, data)
+        active = self.active(t)
+        r = len(active)
+        env = self.environment
+        ne = env.dim if env else 0
+        Jn = np.zeros((r, nv))
+        drift = np.zeros(r)
+        W = np.zeros((r, ne))
+        for row, i in enumerate(active):
+            fid, n = self.vertex_ids[i], self.normals[i]
+            Jc = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+            ac = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+            Jn[row] = n @ Jc
+            drift[row] = n @ ac.linear
+            W[row] = n @ self.D
+        size = nv + ne + r
+        K = np.zeros((size, size))
+        rhs = np.zeros(size)
+        K[:nv, :nv] = data.M
+        K[:nv, nv + ne:] = Jn.T
+        K[nv + ne:, :nv] = Jn
+        rhs[:nv] = tau - data.nle
+        if env:
+            K[nv:nv + ne, nv:nv + ne] = env.mass_matrix()
+            K[nv:nv + ne, nv + ne:] = -W.T
+            K[nv + ne:, nv:nv + ne] = -W
+            rhs[nv:nv + ne] = env.generalized_force(t, x.y, x.y_dot)
+        rhs[nv + ne:] = -drift
+        if stabilize and r:
+            g = np.array([self._separation(x, i) for i in active])
+            g_dot = Jn @ v - W @ x.y_dot
+            rhs[nv + ne:] -= 2.0 * self.baumgarte * g_dot + self.baumgarte ** 2 * g
+        sol = np.linalg.solve(K, rhs)
+        alpha = np.zeros(len(self.vertices))
+        alpha[active] = sol[nv + ne:]
+        o = data.oMf[self.frame_id].translation
+        f_c = np.zeros(6)
+        for i in active:
+            arm = data.oMf[self.vertex_ids[i]].translation - o
+            f_c += alpha[i] * np.concatenate([self.normals[i], np.cross(arm, self.normals[i])])
+        J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        a0 = pin.getFrameClassicalAcceleration(model, data, self.frame_id,
+                                               pin.LOCAL_WORLD_ALIGNED).vector
+        return ContactDynamics(sol[:nv], sol[nv:nv + ne], alpha, f_c, J @ sol[:nv] + a0)
+
+    def accelerations(self, t: float, x: State, tau: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        dyn = self.solve(t, x, tau)
+        return dyn.q_ddot, dyn.s_ddot
+
+    def measured_wrench(self, dyn: ContactDynamics, Lambda_0o: np.ndarray) -> np.ndarray:
+        """What a wrist sensor between the arm and the held object reads once the object's
+        gravity and velocity-product terms are compensated (000 Fig. 5): f_c + Lambda_0o
+        theta_dot (6)."""
+        return dyn.f_c + Lambda_0o @ dyn.frame_acceleration
+
+
+def object_inertia(payload_inertia: pin.Inertia, R: np.ndarray) -> np.ndarray:
+    """Lambda_0o (6 x 6): the held object's spatial inertia (given in operational-frame
+    coordinates) expressed LWA at the operational frame with orientation R."""
+    return np.asarray(payload_inertia.se3Action(pin.SE3(R, np.zeros(3))).matrix())
