@@ -8,6 +8,13 @@ Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``).
     python -m hybridgen demo [--out DIR]
 
 runs the closed-loop demonstrations (``hybridgen.runtime.scenarios``) and saves their plots in DIR.
+
+    python -m hybridgen simulate TASK.toml [--out DIR] [--duration S] [--dt S] [--generated DIR]
+
+closes the loop of the task's control functions (generated in ``DIR/<task name>/``, default
+``generated``) on the Pinocchio plant; writes ``<task>_<function>.png`` and ``.json`` (measured
+against predicted error decay, identity residuals) to DIR (default ``simulate``); exit 2 if the
+task has no control function or lacks what its scheme needs.
 """
 
 from __future__ import annotations
@@ -178,6 +185,38 @@ def _contact_demos(root: Path, out: Path) -> None:
     print(f"panda_push -> {path}")
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from hybridgen.derive.task import TaskError, load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.scenarios.closed_loop import NotSimulable, controls_of, simulate_task
+
+    if not (args.dt > 0 and args.duration > 0):
+        print(f"hybridgen simulate: error: --dt and --duration must be positive, got "
+              f"{args.dt}, {args.duration}", file=sys.stderr)
+        return 2
+    try:
+        task = load_task(args.task)
+    except TaskError as exc:
+        print(f"hybridgen simulate: error: {exc}", file=sys.stderr)
+        return 2
+    folder = Path(args.generated) / task.name
+    try:
+        controls_of(task)
+        if not (folder / "manifest.json").is_file():
+            print(f"hybridgen simulate: error: no generated code in {folder}; run `hybridgen "
+                  f"codegen {args.task}` first", file=sys.stderr)
+            return 2
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        summaries = simulate_task(task, load(folder), args.out, args.dt, args.duration)
+    except NotSimulable as exc:
+        print(f"hybridgen simulate: {exc}", file=sys.stderr)
+        return 2
+    for summary in summaries:
+        print(summary.text())
+        print(f"  -> {Path(args.out) / f'{task.name}_{summary.function}'}.png, .json")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -194,11 +233,22 @@ def main(argv: list[str] | None = None) -> int:
     demo = sub.add_parser("demo", help="closed-loop simulations of generated code, with plots")
     demo.add_argument("--out", default="demo", help="folder for the plots (default: demo)")
     demo.add_argument("--root", default=".", help="repository root (tasks/, generated/)")
+    sim = sub.add_parser("simulate", help="close the loop of a task's control function and "
+                         "compare the error decay with the predicted one")
+    sim.add_argument("task", help="task file (tasks/*.toml)")
+    sim.add_argument("--out", default="simulate", help="folder for the plot and summary "
+                     "(default: simulate)")
+    sim.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (default 1)")
+    sim.add_argument("--dt", type=float, default=1e-3, help="sample time [s] (default 0.001)")
+    sim.add_argument("--generated", default="generated",
+                     help="parent folder of the generated code (default: generated)")
     args = parser.parse_args(argv)
     if args.command == "codegen":
         return _codegen(args)
     if args.command == "demo":
         return _demo(args)
+    if args.command == "simulate":
+        return _simulate(args)
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 

@@ -91,6 +91,8 @@ def reference_configuration(model: pin.Model, frame_id: int, sigma_min: float = 
             break
         g = np.array([merit(pin.integrate(model, q, h * e)) - merit(pin.integrate(model, q, -h * e))
                       for e in np.eye(model.nv)]) / (2 * h)
+        if np.linalg.norm(g) < 1e-9:  # a stationary point (an arm stretched out): leave it
+            g = np.ones(model.nv)
         q = np.asarray(pin.integrate(model, q, step * g / np.linalg.norm(g)))
         q[bounded] = np.clip(q[bounded], lo[bounded] + 0.1, hi[bounded] - 0.1)
     return q

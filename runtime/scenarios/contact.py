@@ -24,6 +24,7 @@ from ..simulation import (
     Environment,
     State,
     Vertex,
+    measured_wrench,
     object_inertia,
     simulate,
 )
@@ -136,7 +137,7 @@ def rod_scenario(
         alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * t), 8.0])
         L0o = object_inertia(payload, oMf[:3, :3])
         if "dyn" in last:  # the wrist sensor reads the previous sample's wrench
-            f_meas = plant.measured_wrench(last["dyn"], L0o)
+            f_meas = measured_wrench(last["dyn"], L0o)
         else:
             f_meas = c["N"] @ alpha_d
         fl = ctrl["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"], Lambda_0o=L0o,

@@ -3,7 +3,8 @@
 The plant is the task's Pinocchio robot (``RobotPlant``: ABA) or the robot with one piece it
 acts on, each a KKT system over the same ``State`` (q, v and the piece's coordinates y,
 y_dot): face-vertex contacts with a fixed or moving environment body (``ContactPlant``,
-``Environment``, ``TranslatingEnvironment``; papers 000, 004), a constraint surface
+``Environment``, ``TranslatingEnvironment``; papers 000, 004), a contact wrench basis fixed in
+the tool or the world (``FrameContactPlant``; 000), a constraint surface
 (``SurfacePlant``, ``Surface``; 001) or a grasped object on a plane (``HandPlant``; 001
 Sec. 5). ``simulate`` closes a sampled loop on any of them with ``rk4_step`` (RK4, torque held
 over the sample, q on the configuration manifold). Imports neither casadi, sympy nor
@@ -14,8 +15,10 @@ from .contact import (
     ContactDynamics,
     ContactPlant,
     Environment,
+    FrameContactPlant,
     TranslatingEnvironment,
     Vertex,
+    measured_wrench,
     object_inertia,
 )
 from .grasp import Grasp, HandDynamics, HandPlant, object_model
@@ -28,6 +31,7 @@ __all__ = [
     "ContactPlant",
     "Controller",
     "Environment",
+    "FrameContactPlant",
     "Grasp",
     "HandDynamics",
     "HandPlant",
@@ -40,6 +44,7 @@ __all__ = [
     "Trajectory",
     "TranslatingEnvironment",
     "Vertex",
+    "measured_wrench",
     "object_inertia",
     "object_model",
     "rk4_step",

@@ -17,6 +17,15 @@ g: gaps; Baumgarte stabilisation with natural frequency w_b on the integrated tr
 ``solve(..., stabilize=False)`` gives the exact instantaneous dynamics for checks).
 alpha_i >= 0 is the force the robot applies to face i along n_i. A vertex can be released at
 ``release_time`` (the face is withdrawn).
+
+``FrameContactPlant`` is the contact of 000 given by its wrench basis N (6 x r) at the
+operational frame, fixed in the tool or in the world: the velocity constraint N(q)^T theta = 0
+(theta = J q_dot, LWA), differentiated, with the first-order stabilisation -w_b N^T theta:
+
+    [ M      J^T N ] [q_ddot]   [ tau - h                                        ]
+    [ N^T J  0     ] [alpha ] = [ -N^T J_dot q_dot - N_dot^T theta - w_b N^T theta ]
+
+f_c = N alpha is the wrench the robot applies (N and N m).
 """
 
 from __future__ import annotations
@@ -37,8 +46,8 @@ class Vertex:
     ``normal`` (world axes, the direction in which the robot pushes); released at
     ``release_time`` (s)."""
 
-    position: Sequence[float]
-    normal: Sequence[float]
+    position: Sequence[float] | np.ndarray
+    normal: Sequence[float] | np.ndarray
     release_time: float = float("inf")
 
 
@@ -47,7 +56,8 @@ class Environment(Protocol):
     D^T sum_i alpha_i n_i; the faces translate by D s (D: ``translation``, 3 x dim). In the
     coordinates of 000 Eq. (14): v_e (6), a_e = Phi_e f_c + b_e (6 x 6, 6)."""
 
-    dim: int
+    @property
+    def dim(self) -> int: ...
 
     def mass_matrix(self) -> np.ndarray: ...
 
@@ -76,7 +86,7 @@ class TranslatingEnvironment:
     mass: float
     stiffness: float
     damping: float
-    direction: Sequence[float]
+    direction: Sequence[float] | np.ndarray
     force: Callable[[float], float] = field(default=lambda t: 0.0)
     dim: int = 1
 
@@ -228,14 +238,81 @@ class ContactPlant:
         dyn = self.solve(t, x, tau)
         return dyn.q_ddot, dyn.s_ddot
 
-    def measured_wrench(self, dyn: ContactDynamics, Lambda_0o: np.ndarray) -> np.ndarray:
-        """What a wrist sensor between the arm and the held object reads once the object's
-        gravity and velocity-product terms are compensated (000 Fig. 5): f_c + Lambda_0o
-        theta_dot (6)."""
-        return dyn.f_c + Lambda_0o @ dyn.frame_acceleration
+def measured_wrench(dyn: ContactDynamics, Lambda_0o: np.ndarray) -> np.ndarray:
+    """What a wrist sensor between the arm and the held object reads once the object's gravity
+    and velocity-product terms are compensated (000 Fig. 5): f_c + Lambda_0o theta_dot (6)."""
+    return dyn.f_c + Lambda_0o @ dyn.frame_acceleration
 
 
 def object_inertia(payload_inertia: pin.Inertia, R: np.ndarray) -> np.ndarray:
     """Lambda_0o (6 x 6): the held object's spatial inertia (given in operational-frame
     coordinates) expressed LWA at the operational frame with orientation R."""
     return np.asarray(payload_inertia.se3Action(pin.SE3(R, np.zeros(3))).matrix())
+
+
+class FrameContactPlant:
+    """Robot ``model`` whose operational ``frame`` is constrained by N^T theta = 0, N (6 x r):
+    ``normals`` given in the frame's own axes (``in_frame``: N = diag(R, R) N_0) or at the
+    world origin (N = [[1, 0], [-[o]x, 1]] N_0, o the frame's origin); fixed environment
+    (y empty)."""
+
+    y_model: pin.Model | None = None
+
+    def __init__(self, model: pin.Model, frame: str, normals: np.ndarray, in_frame: bool,
+                 baumgarte: float = 50.0):
+        self.model = model
+        self.data = model.createData()
+        self.frame_id = model.getFrameId(frame)
+        self.N0 = np.asarray(normals, dtype=float)
+        self.in_frame = in_frame
+        self.baumgarte = baumgarte
+
+    def _basis(self, R: np.ndarray, o: np.ndarray, v: np.ndarray, w: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """N and N_dot (6 x r) for the frame's axes R, origin o, velocity v and rate w."""
+        X, X_dot = np.zeros((6, 6)), np.zeros((6, 6))
+        if self.in_frame:
+            X[:3, :3] = X[3:, 3:] = R
+            X_dot[:3, :3] = X_dot[3:, 3:] = pin.skew(w) @ R
+        else:
+            X[:3, :3] = X[3:, 3:] = np.eye(3)
+            X[3:, :3] = -pin.skew(o)
+            X_dot[3:, :3] = -pin.skew(v)
+        return X @ self.N0, X_dot @ self.N0
+
+    def solve(self, t: float, x: State, tau: np.ndarray, stabilize: bool = True
+              ) -> ContactDynamics:
+        """The KKT system of the module docstring at x under tau (nv)."""
+        model, data, fid = self.model, self.data, self.frame_id
+        nv, r = model.nv, self.N0.shape[1]
+        pin.computeAllTerms(model, data, x.q, x.v)
+        pin.forwardKinematics(model, data, x.q, x.v, np.zeros(nv))
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        a0 = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+        theta = J @ x.v
+        oMf = data.oMf[fid]
+        N, N_dot = self._basis(oMf.rotation, oMf.translation, theta[:3], theta[3:])
+        K = np.zeros((nv + r, nv + r))
+        K[:nv, :nv] = data.M
+        K[:nv, nv:] = J.T @ N
+        K[nv:, :nv] = N.T @ J
+        rhs = np.concatenate([tau - data.nle, -N.T @ a0 - N_dot.T @ theta])
+        if stabilize:
+            rhs[nv:] -= self.baumgarte * (N.T @ theta)
+        sol = np.linalg.solve(K, rhs)
+        alpha = sol[nv:]
+        return ContactDynamics(sol[:nv], np.zeros(0), alpha, N @ alpha, J @ sol[:nv] + a0)
+
+    def accelerations(self, t: float, x: State, tau: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        return self.solve(t, x, tau).q_ddot, x.y_dot
+
+    def constraint_rate(self, x: State) -> np.ndarray:
+        """N(q)^T theta (r): zero on the constraint."""
+        pin.forwardKinematics(self.model, self.data, x.q, x.v)
+        pin.updateFramePlacements(self.model, self.data)
+        theta = pin.getFrameVelocity(self.model, self.data, self.frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED).vector
+        oMf = self.data.oMf[self.frame_id]
+        return self._basis(oMf.rotation, oMf.translation, theta[:3], theta[3:])[0].T @ theta

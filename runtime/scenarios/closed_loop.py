@@ -1,0 +1,380 @@
+"""``hybridgen simulate TASK.toml``: close the loop of a task's generated control function on
+the Pinocchio plant and measure the error decay against the one the scheme predicts.
+
+Gains and reference are generic: k_p = 100 s^-2, k_v = 20 s^-1 (s^2 + k_v s + k_p has a double
+root at -w, w = 10 rad/s), a small constant offset from the start pose (the robot's
+``reference_configuration``), start at rest. The predicted error is then
+e(t) = e0 (1 + w t) e^{-w t} (e'' + k_v e' + k_p e = 0 from (e0, 0)):
+
+- ``inverse_dynamics``: computed torque, joint error q_d (-) q (nv), 0.05 rad per joint.
+- ``decoupled_control`` (000, (21)-(25)): the contact from the task's geometry (its vertices on
+  ``ContactPlant``, or its normals, in the tool or the world, on ``FrameContactPlant``),
+  N, T, T_dot_beta from the generated ``contact``, a PD on the pose along the allowed motions
+  (2 cm in the plane and 0.1 rad about its normal), f_c_u = N alpha_d (10 N along each force
+  normal; through ``force_loop`` when the task has it and a payload, whose inertia the wrist
+  sensor compensates), A = B = 1. Also the residuals of the
+  identities (24), (25) at every sample.
+- ``unknown_env_control`` (004): ``push_scenario`` on a light plate; residuals of (14), (15).
+- ``cole_control`` (001 Theorem 3): ``cole_scenario`` holding u_d constant; e_r against the
+  same decay, e_f against e^{-k_f t} (k_f = 5 s^-1); identities (19), (23).
+- ``hand_control`` (001 Theorem 4): ``hand_scenario`` likewise; identities (48), (51).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ...derive.task import Task
+from ..core import GeneratedModule
+from ..simulation import (
+    ContactPlant,
+    FrameContactPlant,
+    RobotPlant,
+    State,
+    SurfacePlant,
+    TranslatingEnvironment,
+    measured_wrench,
+    object_inertia,
+    simulate,
+)
+from .common import Log, pose_error, reference_configuration, relative, second_order_decay
+from .contact import push_scenario, start_state, vertices_of
+from .plots import pyplot, save_figure
+from .surfaces import cole_scenario, hand_scenario, numeric_surface
+
+K_P, K_V, K_F = 100.0, 20.0, 5.0
+SCHEMES = {  # control function -> (paper, what it is)
+    "inverse_dynamics": ("computed torque", "joint-space computed torque"),
+    "decoupled_control": ("000", "decoupled motion/force control (21)-(25)"),
+    "unknown_env_control": ("004", "control independent of the environment (13)"),
+    "cole_control": ("001", "constraint-surface control, Theorem 3 (24)"),
+    "hand_control": ("001", "multifinger hand control, Theorem 4"),
+}
+
+
+class NotSimulable(ValueError):
+    """The task has no control function, or lacks what its scheme needs in closed loop."""
+
+
+@dataclass
+class Summary:
+    """What a closed loop measured: ``decay`` (t, measured |e|/|e0| and predicted), ``gap``
+    max_t |e - e_pred| / |e0| per error, ``identities`` max per-sample residuals."""
+
+    task: str
+    function: str
+    title: str
+    dt: float
+    duration: float
+    gains: dict[str, float]
+    t: np.ndarray
+    measured: dict[str, np.ndarray] = field(default_factory=dict)
+    predicted: dict[str, np.ndarray] = field(default_factory=dict)
+    gap: dict[str, float] = field(default_factory=dict)
+    identities: dict[str, np.ndarray] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    def record(self, name: str, error: np.ndarray, predicted: np.ndarray) -> None:
+        """Error samples (N+1 x k) against the prediction (N+1 x k)."""
+        scale = float(np.abs(error[0]).max())
+        self.measured[name] = np.abs(error).max(axis=1) / scale
+        self.predicted[name] = np.abs(predicted).max(axis=1) / scale
+        self.gap[name] = float(np.abs(error - predicted).max()) / scale
+
+    def as_dict(self) -> dict[str, Any]:
+        checkpoints = [k for k in (int(round(s / self.dt)) for s in (0.1, 0.2, 0.3, 0.5))
+                       if k < len(self.t)]
+        return {
+            "task": self.task, "function": self.function, "title": self.title, "dt": self.dt,
+            "duration": self.duration, "gains": self.gains, "gap": self.gap,
+            "decay": {name: [{"t": float(self.t[k]), "measured": float(m[k]),
+                              "predicted": float(self.predicted[name][k])} for k in checkpoints]
+                      for name, m in self.measured.items()},
+            "identities": {name: float(np.max(r)) for name, r in self.identities.items()},
+            "notes": self.notes,
+        }
+
+    def text(self) -> str:
+        lines = [f"{self.task} {self.function}: {self.title}"]
+        for name, entries in self.as_dict()["decay"].items():
+            marks = ", ".join(f"{e['t']:.1f} s {e['measured']:.3e} (predicted "
+                              f"{e['predicted']:.3e})" for e in entries)
+            lines.append(f"  {name} |e|/|e0|: {marks}; max gap {self.gap[name]:.1e}")
+        for name, r in self.identities.items():
+            lines.append(f"  identity {name}: max residual {float(np.max(r)):.1e}")
+        lines.extend(f"  note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+def controls_of(task: Task) -> list[str]:
+    """The task's control functions, in the order of ``SCHEMES``; NotSimulable if none (the
+    message lists the functions that would make the task simulable)."""
+    functions = [f for f in SCHEMES if f in task.functions]
+    if not functions:
+        raise NotSimulable(f"task '{task.name}' has no control function; add one of "
+                           f"{', '.join(SCHEMES)} to its [codegen] functions to simulate it")
+    return functions
+
+
+def _decay(t: np.ndarray, e0: np.ndarray) -> np.ndarray:
+    """e0 (1 + w t) e^{-w t} per component (N+1 x k): e'' + k_v e' + k_p e = 0 from rest."""
+    return np.column_stack([second_order_decay(t, float(e), 0.0, K_P, K_V) for e in e0])
+
+
+def computed_torque_loop(task: Task, module: GeneratedModule, dt: float,
+                         duration: float) -> Summary:
+    """Computed torque to q_d = q_ref (+) 0.05 rad (every joint) from rest at q_ref."""
+    robot = task.robot
+    model = robot.model
+    q_ref = reference_configuration(model, robot.frame_id)
+    q_d = np.asarray(pin.integrate(model, q_ref, 0.05 * np.ones(model.nv)))
+    inverse_dynamics = module["inverse_dynamics"]
+
+    def controller(t: float, x: State) -> np.ndarray:
+        e = np.asarray(pin.difference(model, x.q, q_d))
+        return inverse_dynamics(q=x.q, q_dot=x.v, q_ddot=K_P * e - K_V * x.v)["tau"]
+
+    result = simulate(RobotPlant(model), controller, State(q_ref, np.zeros(model.nv)), dt,
+                      duration)
+    error = np.array([pin.difference(model, q, q_d) for q in result.q])
+    summary = Summary(task.name, "inverse_dynamics",
+                      "computed torque with the generated inverse_dynamics", dt, duration,
+                      {"k_p": K_P, "k_v": K_V}, result.t)
+    summary.record("joint error q_d - q [rad]", error, _decay(result.t, error[0]))
+    return summary
+
+
+def force_normal(N: np.ndarray) -> np.ndarray | None:
+    """The unit n if the contact basis N (6 x r) is one pure force n plus couples orthogonal to
+    it (a face or an edge on a plane), else None."""
+    forces = [j for j in range(N.shape[1]) if np.linalg.norm(N[:3, j]) > 0]
+    if len(forces) != 1 or np.linalg.norm(N[3:, forces[0]]) > 0:
+        return None
+    n = N[:3, forces[0]] / np.linalg.norm(N[:3, forces[0]])
+    couples = [N[3:, j] for j in range(N.shape[1]) if j != forces[0]]
+    return None if any(abs(c @ n) > 1e-12 for c in couples) else n
+
+
+def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
+    """000's decoupled control on the task's contact plant (fixed environment, A = B = 1)."""
+    contact, robot = task.contact, task.robot
+    if contact is None or "contact" not in task.functions:
+        raise NotSimulable(f"task '{task.name}': decoupled_control needs N, T and T_dot_beta; "
+                           "generate 'contact' from the task's [contact] geometry")
+    state0 = start_state(task, None, None)
+    summary = Summary(task.name, "decoupled_control",
+                      "000: decoupled motion/force control (21)-(25)", dt, duration,
+                      {"k_p": K_P, "k_v": K_V}, np.zeros(0))
+    oMf0 = module["dynamics"](q=state0.q, q_dot=state0.v)["oMf"]
+    c0 = module["contact"](q=state0.q, q_dot=state0.v, v_e=np.zeros(6))
+    plant: ContactPlant | FrameContactPlant
+    normal = None
+    if contact.kind == "vertices":
+        plant = ContactPlant(robot.model, robot.frame, vertices_of(task), state0)
+    elif contact.kind == "normals":
+        assert contact.vectors is not None
+        in_frame = contact.frame == "operational"
+        plant = FrameContactPlant(robot.model, robot.frame, contact.vectors, in_frame)
+        n = force_normal(contact.vectors)
+        normal = None if n is None else (oMf0[:3, :3] @ n if in_frame else n)
+    else:
+        raise NotSimulable(f"task '{task.name}': no plant for a '{contact.kind}' contact; give "
+                           "it as [contact] vertices or normals")
+    if normal is not None:  # slide 2 cm along two in-plane axes and turn 0.1 rad about n
+        a = np.cross(normal, np.eye(3)[int(np.argmin(np.abs(normal)))])
+        a /= np.linalg.norm(a)
+        offset = np.concatenate([0.02 * (a + np.cross(normal, a)), 0.1 * normal])
+    else:  # the allowed motions at the start, least squares
+        T0 = c0["T"].reshape(6, -1)
+        offset = T0 @ np.linalg.lstsq(T0, np.array([0.02, 0.02, 0.02, 0.1, 0.1, 0.1]),
+                                      rcond=None)[0]
+        summary.notes.append("the allowed motions turn with q, so the pose error leaves "
+                             "range(T) and the decay is predicted only to first order in the "
+                             "offset")
+    p_d, R_d = oMf0[:3, 3] + offset[:3], pin.exp3(offset[3:]) @ oMf0[:3, :3]
+    N_task = contact.vectors if contact.vectors is not None else np.eye(6)[:, :0]
+    r = contact.rank
+    alpha_d = np.full(r, 10.0)
+    if contact.kind == "normals":
+        alpha_d = np.array([10.0 if np.linalg.norm(N_task[:3, j]) > 0 else 0.0
+                            for j in range(r)])
+    payload = (task.robot.payload.spatial_inertia()
+               if task.robot.payload is not None and "force_loop" in task.functions else None)
+    zeros6, zeros66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
+    log = Log()
+    z = np.zeros(r)
+    last: dict[str, Any] = {}
+
+    def controller(t: float, x: State) -> np.ndarray:
+        nonlocal z
+        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
+        e = pose_error(p_d, R_d, oMf)
+        theta_dot_prime_u = K_P * e - K_V * c["theta"] - c["T_dot_beta"]
+        if payload is not None:  # the force loop of Fig. 5 on the wrist sensor
+            L0o = object_inertia(payload, oMf[:3, :3])
+            f_meas = (measured_wrench(last["dyn"], L0o) if "dyn" in last
+                      else c["N"].reshape(6, -1) @ alpha_d)
+            fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"], Lambda_0o=L0o,
+                                      alpha_d=alpha_d, z=z, k_p=np.full(r, 0.2),
+                                      k_i=np.full(r, 5.0), dt=np.array([dt]))
+            z, f_c_u = fl["z_next"], fl["f_c_u"]
+        else:
+            f_c_u = c["N"].reshape(6, -1) @ alpha_d
+        out = module["decoupled_control"](
+            q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=zeros66,
+            b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=theta_dot_prime_u, f_c_u=f_c_u,
+            tau_0=-5.0 * x.v)
+        dyn = plant.solve(t, x, out["tau"], stabilize=False)
+        last["dyn"] = dyn
+        log.add(e=e, alpha=dyn.alpha, f_c=dyn.f_c,
+                motion_identity=relative(dyn.frame_acceleration - c["T_dot_beta"],
+                                         out["theta_dot_prime_cmd"]),
+                force_identity=relative(dyn.f_c, out["f_c_cmd"]),
+                drift=float(np.abs(plant.gaps(t, x)).max() if isinstance(plant, ContactPlant)
+                            else np.abs(plant.constraint_rate(x)).max()))
+        return out["tau"]
+
+    result = simulate(plant, controller, state0, dt, duration)
+    t = result.t[:-1]  # the log holds the samples at which the controller ran
+    summary.t = t
+    e = log["e"]
+    summary.record("pose error [m, rad]", e, _decay(t, e[0]))
+    summary.identities["(24) |theta_dot' - Omega_m theta_dot'_u| / |.|"] = log["motion_identity"]
+    summary.identities["(25) |f_c - Omega_f f_c_u| / |.|"] = log["force_identity"]
+    summary.notes.append(f"constraint drift max {log['drift'].max():.1e} (gap, m, or N^T theta, "
+                         f"m/s and rad/s); final |alpha - alpha_d| "
+                         f"{np.abs(log['alpha'][-1] - alpha_d).max():.2e} N (N m for couples)")
+    return summary
+
+
+def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
+                     duration: float) -> Summary:
+    """004's push on a light plate (1 kg, 2000 N/m, 60 N s/m) the controller does not model."""
+    contact = task.contact
+    if contact is None or contact.normals is None:
+        raise NotSimulable(f"task '{task.name}': unknown_env_control needs face-vertex "
+                           "contacts ([contact] vertices) for its plant")
+    plate = TranslatingEnvironment(1.0, 2000.0, 60.0, -np.asarray(contact.normals[0]))
+    log = push_scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V)
+    summary = Summary(task.name, "unknown_env_control",
+                      "004: control independent of the environment (13)", dt, duration,
+                      {"k_p": K_P, "k_v": K_V, "force_gain": 2.0}, log["t"])
+    summary.identities["(14) |a1 - u_m| / |.|"] = log["motion_residual"]
+    summary.identities["(15) |f2 + Phi22^-1 a2 - u_f| / |.|"] = log["force_residual"]
+    late = log["t"] > 0.6 * duration
+    summary.notes.append(f"motion channel |T1^T e| after {0.6 * duration:.2f} s "
+                         f"{log['motion_channel_error'][late].max():.1e}; |alpha - 15 N| "
+                         f"{np.abs(log['alpha'][late] - 15.0).max():.2f} N")
+    return summary
+
+
+def surface_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
+    """001 Theorem 3: hold u_d at the surface point nearest the reference configuration, from
+    an offset of 0.02 per coordinate and the force integrator at 0.1."""
+    assert task.surface is not None
+    robot, spec = task.robot, task.surface
+    q_ref = reference_configuration(robot.model, robot.frame_id)
+    plant = SurfacePlant(robot.model, robot.frame, numeric_surface(spec))
+    X, _, _, _ = plant.kinematics(q_ref, np.zeros(robot.nv))
+    u_c = plant.coordinates(X)
+    u0 = np.zeros(spec.r) if u_c is None else u_c
+    lambda_d = np.ones(spec.m - spec.r)
+
+    def hold(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return u0, np.zeros(spec.r), np.zeros(spec.r), lambda_d
+
+    offset = np.full(spec.r, 0.02)
+    q0 = plant.place(u0 + offset, q_ref)
+    if not (np.all(np.isfinite(q0)) and np.linalg.norm(plant.error(State(q0, np.zeros(robot.nv),
+                                                                          u0 + offset))) < 1e-9):
+        raise NotSimulable(f"task '{task.name}': Newton from the reference configuration does "
+                           f"not reach the surface at u = {np.round(u0 + offset, 3).tolist()}")
+    log = cole_scenario(module, task, hold, q_ref, offset, np.full(spec.m - spec.r, 0.1), K_P,
+                        K_V, K_F, duration, dt)
+    return _theorem_summary(task, "cole_control", "001: constraint-surface control, Theorem 3",
+                            log, dt, duration, ("(19) motion", "(23) force"))
+
+
+def _theorem_summary(task: Task, function: str, title: str, log: Log, dt: float,
+                     duration: float, identities: tuple[str, str]) -> Summary:
+    """e_r against e'' + k_v e' + k_p e = 0 from (e_r(0), e_r'(0)), e_f against e^{-k_f t}
+    from its first sample after the integrator starts, the motion and force identities."""
+    t, e_r, e_f = log["t"], log["e_r"], log["e_f"].reshape(len(log["t"]), -1)
+    e_r = e_r.reshape(len(t), -1)
+    de0 = log["e_rd"].reshape(len(t), -1)[0]
+    summary = Summary(task.name, function, title, dt, duration,
+                      {"k_p": K_P, "k_v": K_V, "k_f": K_F}, t)
+    summary.record("e_r = u_d - u", e_r, np.column_stack(
+        [second_order_decay(t, e_r[0, j], de0[j], K_P, K_V) for j in range(e_r.shape[1])]))
+    summary.record("e_f = lambda_d - lambda", e_f[1:],
+                   e_f[1] * np.exp(-K_F * (t[1:] - t[1]))[:, None])
+    summary.identities[identities[0]] = log["motion_identity"]
+    summary.identities[identities[1]] = log["force_identity"]
+    return summary
+
+
+def hand_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
+    """001 Theorem 4: hold the tool at the plane's origin, from an offset, lambda_d = 0.5 N."""
+    assert task.surface is not None
+    r = task.surface.r
+
+    def hold(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        return np.zeros(r), np.zeros(r), np.zeros(r), np.array([0.5])
+
+    log = hand_scenario(module, task, hold, np.full(r, 0.005), np.array([0.04]), K_P, K_V, K_F,
+                        duration=duration, dt=dt)
+    return _theorem_summary(task, "hand_control", "001: multifinger hand control, Theorem 4",
+                            log, dt, duration, ("(48) motion", "(51) force"))
+
+
+LOOPS = {"inverse_dynamics": computed_torque_loop, "decoupled_control": decoupled_loop,
+         "unknown_env_control": unknown_env_loop, "cole_control": surface_loop,
+         "hand_control": hand_loop}
+
+
+def plot_summary(summary: Summary, path: str | Path) -> Path:
+    """Measured |e|/|e0| against the prediction (log scale) and the identities' residuals."""
+    plt = pyplot()
+    rows = 1 + bool(summary.identities)
+    fig, axes = plt.subplots(rows, 1, figsize=(8, 3.5 * rows), sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    for name, m in summary.measured.items():
+        t = summary.t[-len(m):]
+        (line,) = ax.semilogy(t, m + 1e-16, lw=1.5, label=f"{name}: measured")
+        ax.semilogy(t, summary.predicted[name] + 1e-16, "--", color=line.get_color(), lw=1,
+                    label=f"{name}: predicted")
+    ax.set_ylabel("|e| / |e(0)| [-]")
+    ax.set_ylim(1e-8, 2.0)
+    gains = ", ".join(f"{k} = {v:g}" for k, v in summary.gains.items())
+    ax.set_title(f"{summary.task}: {summary.title} ({summary.function}; {gains})")
+    if summary.measured:
+        ax.legend(loc="upper right", fontsize=8)
+    if summary.identities:
+        ax = axes[1, 0]
+        for name, r in summary.identities.items():
+            ax.semilogy(summary.t[:len(r)], np.asarray(r) + 1e-18, lw=1, label=name)
+        ax.set_ylabel("identity residual [-]")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("t [s]")
+    return save_figure(fig, path)
+
+
+def simulate_task(task: Task, module: GeneratedModule, out: str | Path, dt: float = 1e-3,
+                  duration: float = 1.0) -> list[Summary]:
+    """Every control function of ``task`` in closed loop: ``out/<task>_<function>.png`` and
+    ``.json`` each. NotSimulable if the task has none (the message names them)."""
+    summaries = []
+    for function in controls_of(task):
+        summary = LOOPS[function](task, module, dt, duration)
+        stem = Path(out) / f"{task.name}_{function}"
+        plot_summary(summary, stem.with_suffix(".png"))
+        stem.with_suffix(".json").write_text(json.dumps(summary.as_dict(), indent=2) + "\n")
+        summaries.append(summary)
+    return summaries

@@ -1,0 +1,116 @@
+"""`hybridgen simulate` (runtime/scenarios/closed_loop.py) for any robot: the Kinova Jaco
+(nq = 9, nv = 6, three continuous joints) and the UR5, computed torque and 000's decoupled
+control, measured against the error decay the scheme predicts; and 000's rod on the Jaco."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.__main__ import main
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
+from hybridgen.runtime.scenarios.closed_loop import K_P, K_V
+from hybridgen.runtime.scenarios.common import reference_configuration
+from hybridgen.runtime.scenarios.contact import rod_scenario
+
+from conftest import record_error
+
+ROOT = Path(__file__).resolve().parents[1]
+DT, DURATION = 1e-3, 0.6
+
+
+def test_jaco_task_has_continuous_joints():
+    robot = load_task(ROOT / "tasks" / "jaco_plane.toml").robot
+    assert (robot.nq, robot.nv) == (9, 6)
+    continuous = [robot.model.names[j] for j in range(1, robot.model.njoints)
+                  if robot.model.joints[j].nq == 2]
+    assert continuous == ["j2s6s200_joint_1", "j2s6s200_joint_4", "j2s6s200_joint_6"]
+
+
+def _gravity_stiffness(name: str, operational: bool) -> tuple[float, int]:
+    """||M^-1 dg/dq|| (s^-2) at the start configuration, in joint space or mapped to the
+    operational frame (J M^-1 dg/dq J^+), and the error's dimension."""
+    robot = load_task(ROOT / "tasks" / f"{name}.toml").robot
+    model, data = robot.model, robot.model.createData()
+    q = reference_configuration(model, robot.frame_id)
+    M = pin.crba(model, data, q)
+    K = np.linalg.solve(np.triu(M) + np.triu(M, 1).T,
+                        pin.computeGeneralizedGravityDerivatives(model, data, q))
+    if not operational:
+        return float(np.linalg.norm(K, 2)), model.nv
+    J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return float(np.linalg.norm(J @ K @ np.linalg.pinv(J), 2)), 6
+
+
+@pytest.mark.parametrize("name, function", [("jaco_plane", "inverse_dynamics"),
+                                            ("jaco_plane", "decoupled_control"),
+                                            ("ur5", "inverse_dynamics"),
+                                            ("ur5_edge", "decoupled_control")])
+def test_simulate_matches_the_predicted_decay(name, function, tmp_path, capsys):
+    out = tmp_path / "sim"
+    assert main(["simulate", str(ROOT / "tasks" / f"{name}.toml"), "--out", str(out),
+                 "--duration", str(DURATION), "--dt", str(DT),
+                 "--generated", str(ROOT / "generated")]) == 0
+    assert f"{name} {function}" in capsys.readouterr().out
+    assert (out / f"{name}_{function}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    summary = json.loads((out / f"{name}_{function}.json").read_text())
+    (gap,) = summary["gap"].values()
+    # Predicted: e = e0 (1 + w t) e^{-w t}, w = 10 rad/s (k_p = 100, k_v = 20, from rest). The
+    # torque is held over dt, which perturbs e'' + k_v e' + k_p e = 0 by two forcings of mean
+    # lag dt/2: (dt/2)(k_v e'' + k_p e') (the PD's change over the sample) and
+    # (dt/2) M^-1 dg/dq e' (gravity's change; K its norm, in the frame's coordinates for 000).
+    # Through the impulse response t e^{-w t} they give |e - e_pred| / |e0| <=
+    # (dt/2) (0.38 w + 0.224 sqrt(n) K / w) (max_x |x^2 - x^3/6| e^{-x} = 0.38,
+    # max_x x^3 e^{-x} / 6 = 0.224, sqrt(n) from max-norm to 2-norm); velocity products are
+    # O(e0) = 5 % of it and O((w dt)^2) terms 1e-4: covered by the factor 1.2.
+    w = np.sqrt(K_P)
+    assert K_V == 2 * w
+    K, n = _gravity_stiffness(name, function == "decoupled_control")
+    bound = 1.2 * DT / 2 * (0.38 * w + 0.224 * np.sqrt(n) * K / w)
+    record_error(name, f"simulate {function}: decay gap / bound", gap / bound, int(DURATION / DT))
+    assert gap < bound
+    checkpoint = summary["decay"][next(iter(summary["decay"]))][2]  # t = 0.3 s
+    assert checkpoint["measured"] == pytest.approx(checkpoint["predicted"], abs=bound)
+    for label, residual in summary["identities"].items():  # (24), (25) at every sample
+        assert residual <= 1e-9, label
+
+
+def test_simulate_refuses_a_task_without_a_scheme(tmp_path, capsys):
+    path = tmp_path / "arm.toml"
+    path.write_text('name = "arm"\ndescription = "x"\n[robot]\nexample_robot_data = "ur5"\n'
+                    'frame = "tool0"\n[codegen]\nfunctions = ["dynamics"]\n')
+    assert main(["simulate", str(path), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    for function in ("inverse_dynamics", "decoupled_control", "unknown_env_control",
+                     "cole_control", "hand_control"):
+        assert function in err
+
+
+def test_rod_scenario_runs_on_the_jaco(tmp_path):
+    """000's Fig. 1 rod (the panda_rod task's payload and contact geometry) held by the Jaco,
+    from its reference configuration: decoupled at every sample, contacts kept."""
+    rod = (ROOT / "tasks" / "panda_rod.toml").read_text()
+    rod_tables = rod[rod.index("[robot.payload]"):]
+    path = tmp_path / "jaco_rod.toml"
+    path.write_text('name = "jaco_rod"\ndescription = "the rod of 000 Fig. 1 on the Jaco"\n'
+                    '[robot]\nexample_robot_data = "kinova_description/robots/kinova.urdf"\n'
+                    'frame = "j2s6s200_end_effector"\n' + rod_tables.replace(
+                        rod_tables[rod_tables.index("functions"):],
+                        'functions = ["dynamics", "contact", "contact_dynamics", '
+                        '"decoupled_control", "force_loop"]\n'))
+    task = load_task(path)
+    assert task.robot.nq == 9 and task.contact.kind == "vertices"
+    module = load(generate(task, tmp_path / task.name))
+    log = rod_scenario(module, task, duration=0.5)
+    record_error("jaco_rod", "closed loop (24) residual", float(log["motion_residual"].max()),
+                 len(log["t"]))
+    assert log["motion_residual"].max() <= 1e-9
+    assert log["force_residual"].max() <= 1e-9
+    assert log["gap"].max() < 1e-9  # m
+    assert np.abs(log["power_projected"]).max() < 1e-6  # Figs. 6-7: round-off while held
