@@ -12,8 +12,8 @@ e(t) = e0 (1 + w t) e^{-w t} (e'' + k_v e' + k_p e = 0 from (e0, 0)):
   N, T, T_dot_beta from the generated ``contact``, a PD on the pose along the allowed motions
   (2 cm in the plane and 0.1 rad about its normal), f_c_u = N alpha_d (10 N along each force
   normal; through ``force_loop`` when the task has it and a payload, whose inertia the wrist
-  sensor compensates), A = B = 1. Also the residuals of the
-  identities (24), (25) at every sample.
+  sensor compensates), A = B = 1; and the residuals of the identities (24), (25) at every
+  sample.
 - ``unknown_env_control`` (004): ``push_scenario`` on a light plate; residuals of (14), (15).
 - ``cole_control`` (001 Theorem 3): ``cole_scenario`` holding u_d constant; e_r against the
   same decay, e_f against e^{-k_f t} (k_f = 5 s^-1); identities (19), (23).
@@ -49,12 +49,12 @@ from .plots import pyplot, save_figure
 from .surfaces import cole_scenario, hand_scenario, numeric_surface
 
 K_P, K_V, K_F = 100.0, 20.0, 5.0
-SCHEMES = {  # control function -> (paper, what it is)
-    "inverse_dynamics": ("computed torque", "joint-space computed torque"),
-    "decoupled_control": ("000", "decoupled motion/force control (21)-(25)"),
-    "unknown_env_control": ("004", "control independent of the environment (13)"),
-    "cole_control": ("001", "constraint-surface control, Theorem 3 (24)"),
-    "hand_control": ("001", "multifinger hand control, Theorem 4"),
+SCHEMES = {  # control function -> the title of its plot and summary
+    "inverse_dynamics": "computed torque with the generated inverse_dynamics",
+    "decoupled_control": "000: decoupled motion/force control (21)-(25)",
+    "unknown_env_control": "004: control independent of the environment (13)",
+    "cole_control": "001: constraint-surface control, Theorem 3",
+    "hand_control": "001: multifinger hand control, Theorem 4",
 }
 
 
@@ -64,12 +64,12 @@ class NotSimulable(ValueError):
 
 @dataclass
 class Summary:
-    """What a closed loop measured: ``decay`` (t, measured |e|/|e0| and predicted), ``gap``
-    max_t |e - e_pred| / |e0| per error, ``identities`` max per-sample residuals."""
+    """What a closed loop measured at the samples t (s): per error, ``measured`` and
+    ``predicted`` |e|/|e0| (max over components), ``gap`` max_t |e - e_pred| / |e0|;
+    ``identities``: per-sample residuals; the gains (s^-2, s^-1) and free-text notes."""
 
     task: str
     function: str
-    title: str
     dt: float
     duration: float
     gains: dict[str, float]
@@ -79,6 +79,10 @@ class Summary:
     gap: dict[str, float] = field(default_factory=dict)
     identities: dict[str, np.ndarray] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+
+    @property
+    def title(self) -> str:
+        return SCHEMES[self.function]
 
     def record(self, name: str, error: np.ndarray, predicted: np.ndarray) -> None:
         """Error samples (N+1 x k) against the prediction (N+1 x k)."""
@@ -143,8 +147,7 @@ def computed_torque_loop(task: Task, module: GeneratedModule, dt: float,
     result = simulate(RobotPlant(model), controller, State(q_ref, np.zeros(model.nv)), dt,
                       duration)
     error = np.array([pin.difference(model, q, q_d) for q in result.q])
-    summary = Summary(task.name, "inverse_dynamics",
-                      "computed torque with the generated inverse_dynamics", dt, duration,
+    summary = Summary(task.name, "inverse_dynamics", dt, duration,
                       {"k_p": K_P, "k_v": K_V}, result.t)
     summary.record("joint error q_d - q [rad]", error, _decay(result.t, error[0]))
     return summary
@@ -168,9 +171,7 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
         raise NotSimulable(f"task '{task.name}': decoupled_control needs N, T and T_dot_beta; "
                            "generate 'contact' from the task's [contact] geometry")
     state0 = start_state(task, None, None)
-    summary = Summary(task.name, "decoupled_control",
-                      "000: decoupled motion/force control (21)-(25)", dt, duration,
-                      {"k_p": K_P, "k_v": K_V}, np.zeros(0))
+    notes = []
     oMf0 = module["dynamics"](q=state0.q, q_dot=state0.v)["oMf"]
     c0 = module["contact"](q=state0.q, q_dot=state0.v, v_e=np.zeros(6))
     plant: ContactPlant | FrameContactPlant
@@ -194,16 +195,13 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
         T0 = c0["T"].reshape(6, -1)
         offset = T0 @ np.linalg.lstsq(T0, np.array([0.02, 0.02, 0.02, 0.1, 0.1, 0.1]),
                                       rcond=None)[0]
-        summary.notes.append("the allowed motions turn with q, so the pose error leaves "
-                             "range(T) and the decay is predicted only to first order in the "
-                             "offset")
+        notes.append("the allowed motions turn with q, so the pose error leaves range(T) and "
+                     "the decay is predicted only to first order in the offset")
     p_d, R_d = oMf0[:3, 3] + offset[:3], pin.exp3(offset[3:]) @ oMf0[:3, :3]
-    N_task = contact.vectors if contact.vectors is not None else np.eye(6)[:, :0]
     r = contact.rank
-    alpha_d = np.full(r, 10.0)
-    if contact.kind == "normals":
-        alpha_d = np.array([10.0 if np.linalg.norm(N_task[:3, j]) > 0 else 0.0
-                            for j in range(r)])
+    alpha_d = np.full(r, 10.0)  # N (vertices, force normals), 0 N m on the couples
+    if contact.vectors is not None:
+        alpha_d[np.linalg.norm(contact.vectors[:3], axis=0) == 0] = 0.0
     payload = (task.robot.payload.spatial_inertia()
                if task.robot.payload is not None and "force_loop" in task.functions else None)
     zeros6, zeros66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
@@ -243,7 +241,8 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
 
     result = simulate(plant, controller, state0, dt, duration)
     t = result.t[:-1]  # the log holds the samples at which the controller ran
-    summary.t = t
+    summary = Summary(task.name, "decoupled_control", dt, duration,
+                      {"k_p": K_P, "k_v": K_V}, t, notes=notes)
     e = log["e"]
     summary.record("pose error [m, rad]", e, _decay(t, e[0]))
     summary.identities["(24) |theta_dot' - Omega_m theta_dot'_u| / |.|"] = log["motion_identity"]
@@ -263,8 +262,7 @@ def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
                            "contacts ([contact] vertices) for its plant")
     plate = TranslatingEnvironment(1.0, 2000.0, 60.0, -np.asarray(contact.normals[0]))
     log = push_scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V)
-    summary = Summary(task.name, "unknown_env_control",
-                      "004: control independent of the environment (13)", dt, duration,
+    summary = Summary(task.name, "unknown_env_control", dt, duration,
                       {"k_p": K_P, "k_v": K_V, "force_gain": 2.0}, log["t"])
     summary.identities["(14) |a1 - u_m| / |.|"] = log["motion_residual"]
     summary.identities["(15) |f2 + Phi22^-1 a2 - u_f| / |.|"] = log["force_residual"]
@@ -296,20 +294,20 @@ def surface_loop(task: Task, module: GeneratedModule, dt: float, duration: float
                                                                           u0 + offset))) < 1e-9):
         raise NotSimulable(f"task '{task.name}': Newton from the reference configuration does "
                            f"not reach the surface at u = {np.round(u0 + offset, 3).tolist()}")
-    log = cole_scenario(module, task, hold, q_ref, offset, np.full(spec.m - spec.r, 0.1), K_P,
+    log = cole_scenario(module, task, hold, q0, offset, np.full(spec.m - spec.r, 0.1), K_P,
                         K_V, K_F, duration, dt)
-    return _theorem_summary(task, "cole_control", "001: constraint-surface control, Theorem 3",
-                            log, dt, duration, ("(19) motion", "(23) force"))
+    return _theorem_summary(task, "cole_control", log, dt, duration,
+                            ("(19) motion", "(23) force"))
 
 
-def _theorem_summary(task: Task, function: str, title: str, log: Log, dt: float,
+def _theorem_summary(task: Task, function: str, log: Log, dt: float,
                      duration: float, identities: tuple[str, str]) -> Summary:
     """e_r against e'' + k_v e' + k_p e = 0 from (e_r(0), e_r'(0)), e_f against e^{-k_f t}
     from its first sample after the integrator starts, the motion and force identities."""
     t, e_r, e_f = log["t"], log["e_r"], log["e_f"].reshape(len(log["t"]), -1)
     e_r = e_r.reshape(len(t), -1)
     de0 = log["e_rd"].reshape(len(t), -1)[0]
-    summary = Summary(task.name, function, title, dt, duration,
+    summary = Summary(task.name, function, dt, duration,
                       {"k_p": K_P, "k_v": K_V, "k_f": K_F}, t)
     summary.record("e_r = u_d - u", e_r, np.column_stack(
         [second_order_decay(t, e_r[0, j], de0[j], K_P, K_V) for j in range(e_r.shape[1])]))
@@ -330,8 +328,8 @@ def hand_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -
 
     log = hand_scenario(module, task, hold, np.full(r, 0.005), np.array([0.04]), K_P, K_V, K_F,
                         duration=duration, dt=dt)
-    return _theorem_summary(task, "hand_control", "001: multifinger hand control, Theorem 4",
-                            log, dt, duration, ("(48) motion", "(51) force"))
+    return _theorem_summary(task, "hand_control", log, dt, duration,
+                            ("(48) motion", "(51) force"))
 
 
 LOOPS = {"inverse_dynamics": computed_torque_loop, "decoupled_control": decoupled_loop,
