@@ -65,7 +65,8 @@ class NotSimulable(ValueError):
 @dataclass
 class Summary:
     """What a closed loop measured at the samples t (s): per error, ``measured`` and
-    ``predicted`` |e|/|e0| (max over components), ``gap`` max_t |e - e_pred| / |e0|;
+    ``predicted`` |e|/|e0| and ``difference`` |e - e_pred|/|e0| (max over components), ``gap``
+    the difference's maximum;
     ``identities``: per-sample residuals; the gains (s^-2, s^-1) and free-text notes."""
 
     task: str
@@ -76,6 +77,7 @@ class Summary:
     t: np.ndarray
     measured: dict[str, np.ndarray] = field(default_factory=dict)
     predicted: dict[str, np.ndarray] = field(default_factory=dict)
+    difference: dict[str, np.ndarray] = field(default_factory=dict)
     gap: dict[str, float] = field(default_factory=dict)
     identities: dict[str, np.ndarray] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -89,7 +91,8 @@ class Summary:
         scale = float(np.abs(error[0]).max())
         self.measured[name] = np.abs(error).max(axis=1) / scale
         self.predicted[name] = np.abs(predicted).max(axis=1) / scale
-        self.gap[name] = float(np.abs(error - predicted).max()) / scale
+        self.difference[name] = np.abs(error - predicted).max(axis=1) / scale
+        self.gap[name] = float(self.difference[name].max())
 
     def as_dict(self) -> dict[str, Any]:
         checkpoints = [k for k in (int(round(s / self.dt)) for s in (0.1, 0.2, 0.3, 0.5))
@@ -348,10 +351,13 @@ def plot_summary(summary: Summary, path: str | Path) -> Path:
         (line,) = ax.semilogy(t, m + 1e-16, lw=1.5, label=f"{name}: measured")
         ax.semilogy(t, summary.predicted[name] + 1e-16, "--", color=line.get_color(), lw=1,
                     label=f"{name}: predicted")
+        ax.semilogy(t, summary.difference[name] + 1e-16, ":", color=line.get_color(), lw=1,
+                    label=f"{name}: |measured - predicted|")
     ax.set_ylabel("|e| / |e(0)| [-]")
     ax.set_ylim(1e-8, 2.0)
     gains = ", ".join(f"{k} = {v:g}" for k, v in summary.gains.items())
-    ax.set_title(f"{summary.task}: {summary.title} ({summary.function}; {gains})")
+    ax.set_title(f"{summary.task}: {summary.title}\n({summary.function}; {gains}; "
+                 f"dt = {summary.dt:g} s)")
     if summary.measured:
         ax.legend(loc="upper right", fontsize=8)
     if summary.identities:
