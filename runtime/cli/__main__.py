@@ -7,7 +7,14 @@ Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``).
 
     python -m hybridgen demo [--out DIR]
 
-runs the closed-loop demonstrations (``hybridgen.runtime.demos``) and saves their plots in DIR.
+runs the closed-loop demonstrations (``hybridgen.runtime.scenarios``) and saves their plots in DIR.
+
+    python -m hybridgen simulate TASK.toml [--out DIR] [--duration S] [--dt S] [--generated DIR]
+
+closes the loop of the task's control functions (generated in ``DIR/<task name>/``, default
+``generated``) on the Pinocchio plant; writes ``<task>_<function>.png`` and ``.json`` (measured
+against predicted error decay, identity residuals) to DIR (default ``simulate``); exit 2 if the
+task has no control function or lacks what its scheme needs.
 """
 
 from __future__ import annotations
@@ -56,13 +63,14 @@ def _codegen(args: argparse.Namespace) -> int:
 def _demo(args: argparse.Namespace) -> int:
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
-    from hybridgen.runtime.demos import computed_torque, plot_tracking
-    from hybridgen.runtime.simulate import PinocchioPlant
+    from hybridgen.runtime.scenarios.plots import plot_tracking
+    from hybridgen.runtime.scenarios.tracking import computed_torque
+    from hybridgen.runtime.simulation import RobotPlant
 
     root = Path(args.root)
     for name in ("panda", "ur5"):
         task = load_task(root / "tasks" / f"{name}.toml")
-        demo = computed_torque(load(root / "generated" / name), PinocchioPlant(task.robot.model))
+        demo = computed_torque(load(root / "generated" / name), RobotPlant(task.robot.model))
         path = plot_tracking(demo, Path(args.out) / f"{name}_computed_torque.png",
                              f"{name}: computed-torque tracking with generated inverse_dynamics")
         t = demo.result.t
@@ -83,12 +91,14 @@ def _surface_demos(root: Path, out: Path) -> None:
     """Paper 001's three examples: Theorem 3's control law on the surface plant."""
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
-    from hybridgen.runtime.surface_demos import (
+    from hybridgen.runtime.scenarios.common import second_order_decay
+    from hybridgen.runtime.scenarios.plots import plot_cole, plot_hand
+    from hybridgen.runtime.scenarios.surfaces import (
         cole_scenario,
         figure8_trajectory,
+        hand_scenario,
         peg_trajectory,
-        plot_cole,
-        second_order_decay,
+        pen_figure8,
         sphere_trajectory,
     )
 
@@ -121,8 +131,6 @@ def _surface_demos(root: Path, out: Path) -> None:
               f"{np.abs(e_r[t > 1.0]).max():.1e}; identities (19) "
               f"{log['motion_identity'].max():.1e}, (23) {log['force_identity'].max():.1e}")
     print(f"constraint surfaces -> {plot_cole(logs, out / 'cole_001.png')}")
-    from hybridgen.runtime.surface_demos import hand_scenario, pen_figure8, plot_hand
-
     task = load_task(root / "tasks" / "hand_pen.toml")
     trajectory = pen_figure8()
     log = hand_scenario(load(root / "generated" / "hand_pen"), task, trajectory,
@@ -140,8 +148,9 @@ def _contact_demos(root: Path, out: Path) -> None:
     """Papers 000 (the rod of Fig. 1) and 004 (pushing on an unknown plate)."""
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
-    from hybridgen.runtime.contact_demos import plot_push, plot_rod, push_scenario, rod_scenario
-    from hybridgen.runtime.contact_plant import TranslatingEnvironment
+    from hybridgen.runtime.scenarios.contact import push_scenario, rod_scenario
+    from hybridgen.runtime.scenarios.plots import plot_push, plot_rod
+    from hybridgen.runtime.simulation import TranslatingEnvironment
 
     task = load_task(root / "tasks" / "panda_rod.toml")
     module = load(root / "generated" / "panda_rod")
@@ -179,6 +188,38 @@ def _contact_demos(root: Path, out: Path) -> None:
     print(f"panda_push -> {path}")
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from hybridgen.derive.task import TaskError, load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.scenarios.closed_loop import NotSimulable, controls_of, simulate_task
+
+    if not (args.dt > 0 and args.duration > 0):
+        print(f"hybridgen simulate: error: --dt and --duration must be positive, got "
+              f"{args.dt}, {args.duration}", file=sys.stderr)
+        return 2
+    try:
+        task = load_task(args.task)
+    except TaskError as exc:
+        print(f"hybridgen simulate: error: {exc}", file=sys.stderr)
+        return 2
+    folder = Path(args.generated) / task.name
+    try:
+        controls_of(task)
+        if not (folder / "manifest.json").is_file():
+            print(f"hybridgen simulate: error: no generated code in {folder}; run `hybridgen "
+                  f"codegen {args.task}` first", file=sys.stderr)
+            return 2
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        summaries = simulate_task(task, load(folder), args.out, args.dt, args.duration)
+    except NotSimulable as exc:
+        print(f"hybridgen simulate: {exc}", file=sys.stderr)
+        return 2
+    for summary in summaries:
+        print(summary.text())
+        print(f"  -> {Path(args.out) / f'{task.name}_{summary.function}'}.png, .json")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -195,11 +236,22 @@ def main(argv: list[str] | None = None) -> int:
     demo = sub.add_parser("demo", help="closed-loop simulations of generated code, with plots")
     demo.add_argument("--out", default="demo", help="folder for the plots (default: demo)")
     demo.add_argument("--root", default=".", help="repository root (tasks/, generated/)")
+    sim = sub.add_parser("simulate", help="close the loop of a task's control function and "
+                         "compare the error decay with the predicted one")
+    sim.add_argument("task", help="task file (tasks/*.toml)")
+    sim.add_argument("--out", default="simulate", help="folder for the plot and summary "
+                     "(default: simulate)")
+    sim.add_argument("--duration", type=float, default=1.0, help="simulated time [s] (default 1)")
+    sim.add_argument("--dt", type=float, default=1e-3, help="sample time [s] (default 0.001)")
+    sim.add_argument("--generated", default="generated",
+                     help="parent folder of the generated code (default: generated)")
     args = parser.parse_args(argv)
     if args.command == "codegen":
         return _codegen(args)
     if args.command == "demo":
         return _demo(args)
+    if args.command == "simulate":
+        return _simulate(args)
     return 2  # pragma: no cover - argparse rejects unknown commands
 
 
