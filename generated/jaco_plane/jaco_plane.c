@@ -10022,6 +10022,47 @@ static int jaco_plane_symmetric(const casadi_real* a, int n) {
   return ok;
 }
 
+const jaco_plane_joint_info jaco_plane_joints[JACO_PLANE_NJOINTS] = {
+  {"j2s6s200_joint_1", JACO_PLANE_JOINT_CONTINUOUS, 0, 0, -INFINITY, INFINITY, 0.628318530718, 40.0},
+  {"j2s6s200_joint_2", JACO_PLANE_JOINT_REVOLUTE, 2, 1, 0.820304748437, 5.46288055874, 0.628318530718, 80.0},
+  {"j2s6s200_joint_3", JACO_PLANE_JOINT_REVOLUTE, 3, 2, 0.331612557879, 5.9515727493, 0.628318530718, 40.0},
+  {"j2s6s200_joint_4", JACO_PLANE_JOINT_CONTINUOUS, 4, 3, -INFINITY, INFINITY, 0.837758040957, 20.0},
+  {"j2s6s200_joint_5", JACO_PLANE_JOINT_REVOLUTE, 6, 4, 0.523598775598, 5.75958653158, 0.837758040957, 20.0},
+  {"j2s6s200_joint_6", JACO_PLANE_JOINT_CONTINUOUS, 7, 5, -INFINITY, INFINITY, 0.837758040957, 20.0}
+};
+
+int jaco_plane_q_from_angles(const casadi_real* angles, casadi_real* q) {
+  int i;
+  if (!q) return JACO_PLANE_STATUS_NULL_POINTER;
+  for (i = 0; i < JACO_PLANE_NQ; ++i) q[i] = 0;
+  if (!angles) return JACO_PLANE_STATUS_NULL_POINTER;
+  if (!jaco_plane_finite(angles, JACO_PLANE_NJOINTS)) return JACO_PLANE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < JACO_PLANE_NJOINTS; ++i) {
+    const jaco_plane_joint_info* j = &jaco_plane_joints[i];
+    if (j->kind == JACO_PLANE_JOINT_CONTINUOUS) {
+      q[j->idx_q] = cos(angles[i]);
+      q[j->idx_q + 1] = sin(angles[i]);
+    } else {
+      q[j->idx_q] = angles[i];
+    }
+  }
+  return JACO_PLANE_STATUS_OK;
+}
+
+int jaco_plane_angles_from_q(const casadi_real* q, casadi_real* angles) {
+  int i;
+  if (!angles) return JACO_PLANE_STATUS_NULL_POINTER;
+  for (i = 0; i < JACO_PLANE_NJOINTS; ++i) angles[i] = 0;
+  if (!q) return JACO_PLANE_STATUS_NULL_POINTER;
+  if (!jaco_plane_finite(q, JACO_PLANE_NQ)) return JACO_PLANE_STATUS_NONFINITE_INPUT;
+  for (i = 0; i < JACO_PLANE_NJOINTS; ++i) {
+    const jaco_plane_joint_info* j = &jaco_plane_joints[i];
+    angles[i] = j->kind == JACO_PLANE_JOINT_CONTINUOUS ? atan2(q[j->idx_q + 1], q[j->idx_q])
+                                                      : q[j->idx_q];
+  }
+  return JACO_PLANE_STATUS_OK;
+}
+
 static void jaco_plane_dynamics_zero(jaco_plane_dynamics_out* out) {
   int k;
   for (k = 0; k < 36; ++k) out->M[k] = 0;
@@ -10213,3 +10254,4 @@ size_t jaco_plane_decoupled_control_sizeof(int which) {
     default: return 0;
   }
 }
+
