@@ -74,14 +74,18 @@ def test_runtime_status_labels_come_from_the_manifest(tmp_path):
         fn(**inputs)
 
 
-def test_runtime_core_imports_without_the_derivation_stack(tmp_path):
-    """`import hybridgen.runtime` loads neither casadi, sympy nor hybridgen.derive, and
-    compiles nothing (the build cache stays empty)."""
+@pytest.mark.parametrize("package", ["hybridgen.runtime", "hybridgen.runtime.simulation"])
+def test_runtime_layers_import_without_the_derivation_stack(package, tmp_path):
+    """`import hybridgen.runtime` (the core) and the simulation layer load neither casadi,
+    sympy, hybridgen.derive nor a layer above them, and compile nothing (the build cache stays
+    empty)."""
     cache = tmp_path / "cache"
-    code = ("import sys, hybridgen.runtime, hybridgen.runtime.core.contract\n"
+    code = (f"import sys, {package}\n"
             "bad = [m for m in sys.modules if m.split('.')[0] in ('casadi', 'sympy') "
-            "or m.startswith('hybridgen.derive')]\n"
-            "print(bad)\nsys.exit(1 if bad else 0)\n")
+            "or m.startswith(('hybridgen.derive', 'hybridgen.runtime.scenarios'))"
+            + (" or m.startswith('hybridgen.runtime.simulation')]\n"
+               if package == "hybridgen.runtime" else "]\n")
+            + "print(bad)\nsys.exit(1 if bad else 0)\n")
     env = dict(os.environ, HYBRIDGEN_CACHE=str(cache))
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
                           text=True, check=False)
