@@ -21,7 +21,7 @@ f_c = P^T w (P: [v; w] = P Xdot), w = f_c for m = 3.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as cs
 
@@ -183,6 +183,43 @@ def guess_input(sig: Signature, spec: SurfaceSpec) -> cs.SX | None:
     return sig.input("u_guess", spec.r, PORT_U_GUESS)
 
 
+class LawInputs(NamedTuple):
+    """The inputs Theorems 3 and 4 share, in call order: the joint state, the reference
+    (u_d, its derivatives, lambda_d), the measured wrench, the force integrator z, the gains
+    and the sample time."""
+
+    q: cs.SX
+    q_dot: cs.SX
+    u_guess: cs.SX | None
+    u_d: cs.SX
+    u_dot_d: cs.SX
+    u_ddot_d: cs.SX
+    lambda_d: cs.SX
+    f_meas: cs.SX
+    z: cs.SX
+    k_p: cs.SX
+    k_v: cs.SX
+    k_f: cs.SX
+    dt: cs.SX
+
+
+def law_inputs(sig: Signature, task: Task, spec: SurfaceSpec, n_meas: int,
+               f_meas_port: Port) -> LawInputs:
+    """Declare the shared inputs of cole_control (24) and hand_control (45) on ``sig``;
+    ``f_meas`` has ``n_meas`` entries documented by ``f_meas_port``."""
+    r, k = spec.r, spec.m - spec.r
+    q = sig.input("q", task.robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
+    u_guess = guess_input(sig, spec)
+    return LawInputs(
+        q, q_dot, u_guess,
+        sig.input("u_d", r, PORT_U_D), sig.input("u_dot_d", r, PORT_U_DOT_D),
+        sig.input("u_ddot_d", r, PORT_U_DDOT_D), sig.input("lambda_d", k, PORT_LAMBDA_D),
+        sig.input("f_meas", n_meas, f_meas_port), sig.input("z", k, PORT_Z),
+        sig.input("k_p", 1, PORT_K_P), sig.input("k_v", 1, PORT_K_V),
+        sig.input("k_f", 1, PORT_K_F), sig.input("dt", 1, PORT_DT))
+
+
 def build_surface(task: Task) -> Derived:
     """surface(u[r], u_dot[r]) -> (phi[m], J_r[m x r], J_r_dot_u_dot[m], B[m x (m - r)]),
     Eqs. (1), (2), (7), (8)."""
@@ -277,25 +314,12 @@ def build_cole_control(task: Task) -> Derived:
     and e_f + k_f int e_f = 0 (23).
     """
     spec = surface_spec(task)
-    robot = task.robot
-    r, k = spec.r, spec.m - spec.r
     sig = Signature("cole_control")
-    q = sig.input("q", robot.nq, PORT_Q)
-    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
-    u_guess = guess_input(sig, spec)
-    u_d = sig.input("u_d", r, PORT_U_D)
-    u_dot_d = sig.input("u_dot_d", r, PORT_U_DOT_D)
-    u_ddot_d = sig.input("u_ddot_d", r, PORT_U_DDOT_D)
-    lambda_d = sig.input("lambda_d", k, PORT_LAMBDA_D)
-    f_meas = sig.input("f_meas", 6 if spec.space == "pose" else 3,
-                       Port("N, N m", "w", "f_c = Pᵀ w, (8), 001", "measured wrench (force for "
-                            "m = 3) applied by the robot to the surface, LWA at the "
-                            "operational frame", frame=LWA))
-    z = sig.input("z", k, PORT_Z)
-    k_p = sig.input("k_p", 1, PORT_K_P)
-    k_v = sig.input("k_v", 1, PORT_K_V)
-    k_f = sig.input("k_f", 1, PORT_K_F)
-    dt = sig.input("dt", 1, PORT_DT)
+    (q, q_dot, u_guess, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f,
+     dt) = law_inputs(sig, task, spec, 6 if spec.space == "pose" else 3,
+                      Port("N, N m", "w", "f_c = Pᵀ w, (8), 001", "measured wrench (force "
+                           "for m = 3) applied by the robot to the surface, LWA at the "
+                           "operational frame", frame=LWA))
     pose = _Pose(task, q, q_dot)
     u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
     M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)

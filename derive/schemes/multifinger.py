@@ -53,22 +53,14 @@ from ..robot import (
 )
 from ..spatial import skew
 from .constraint_surface import (
-    PORT_DT,
     PORT_E_F,
     PORT_E_R,
-    PORT_K_F,
-    PORT_K_P,
-    PORT_K_V,
     PORT_LAMBDA,
-    PORT_LAMBDA_D,
     PORT_U,
-    PORT_U_D,
-    PORT_U_DDOT_D,
     PORT_U_DOT,
-    PORT_U_DOT_D,
-    PORT_Z,
     PORT_Z_NEXT,
     guess_input,
+    law_inputs,
     measure_coordinates,
     surface_spec,
     surface_terms,
@@ -230,21 +222,9 @@ def build_hand_control(task: Task) -> Derived:
     """
     spec, grasp = surface_spec(task), _grasp(task)
     robot = task.robot
-    r, k = spec.r, spec.m - spec.r
     sig = Signature("hand_control")
-    q = sig.input("q", robot.nq, PORT_Q)
-    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
-    u_guess = guess_input(sig, spec)
-    u_d = sig.input("u_d", r, PORT_U_D)
-    u_dot_d = sig.input("u_dot_d", r, PORT_U_DOT_D)
-    u_ddot_d = sig.input("u_ddot_d", r, PORT_U_DDOT_D)
-    lambda_d = sig.input("lambda_d", k, PORT_LAMBDA_D)
-    f_meas = sig.input("f_meas", 6, PORT_F_MEAS)
-    z = sig.input("z", k, PORT_Z)
-    k_p = sig.input("k_p", 1, PORT_K_P)
-    k_v = sig.input("k_v", 1, PORT_K_V)
-    k_f = sig.input("k_f", 1, PORT_K_F)
-    dt = sig.input("dt", 1, PORT_DT)
+    (q, q_dot, u_guess, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f,
+     dt) = law_inputs(sig, task, spec, 6, PORT_F_MEAS)
     margins_eq = "μ f_n,i − |f_t,i| ≥ margin, Sec. 5.1, 001"
     mu = sig.input("mu", 1, Port("1", "μ", "|f_t| ≤ μ f_n, Sec. 5.1, 001", "fingertip friction "
                                  "coefficient", checks=("positive",)))
