@@ -8,6 +8,32 @@ import pytest
 
 from reference import example_robots
 
+# (task, function) looked up as module[function] during the session: tests/test_coverage.py
+# fails for a generated function no test looks up (a lookup is how a test calls one; the C
+# vs CasADi sweep of test_runtime iterates module.functions and does not count).
+LOOKED_UP: set[tuple[str, str]] = set()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _record_lookups():
+    from hybridgen.runtime import GeneratedModule
+
+    original = GeneratedModule.__getitem__
+
+    def getitem(self, name):
+        LOOKED_UP.add((self.name, name))
+        return original(self, name)
+
+    GeneratedModule.__getitem__ = getitem
+    yield
+    GeneratedModule.__getitem__ = original
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """tests/test_coverage.py runs last: it reads what every other test looked up."""
+    items.sort(key=lambda item: item.nodeid.startswith("tests/test_coverage.py"))
+
+
 # (robot, quantity) -> [worst relative error, number of states]; printed in the summary.
 ERROR_REPORT: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0])
 
