@@ -1,7 +1,8 @@
 """hybridgen.derive.robot against Pinocchio on seeded random states of several robots.
 
 Each quantity is evaluated with CasADi's own evaluator (``Function.map`` over the states) and
-compared with Pinocchio, relative error (Frobenius) below 1e-10 on every state.
+compared with Pinocchio, relative error (Frobenius) below 1e-10 on every state; identities of
+exact algebra (M_dot = C + C^T against Pinocchio's analytical derivatives) to 1e-12.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from conftest import record_error
 from reference import (
     frame_jacobian,
     integrate,
-    mass_matrix,
     pinocchio_reference,
     random_states,
     rel_err,
@@ -104,7 +104,9 @@ def test_regressor_times_parameters_is_rnea_with_random_parameters(name, robots,
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_jdot_qd_matches_finite_difference_of_J(name, robots, states):
-    """J'q_dot = d/dt J(q(t)) q_dot, by a central difference of Pinocchio's J along q_dot."""
+    """J'q_dot = d/dt J(q(t)) q_dot, by a central difference of Pinocchio's J along q_dot (a
+    second reference next to getFrameJacobianTimeVariation in test_dynamics_matches_pinocchio):
+    1e-7 relative, the step 1e-6 leaving truncation ~1e-12 and roundoff ~1e-10 relative."""
     robot = robots[name]
     Q, V, _ = (x[:100] for x in states[name])
     fn = R.build_dynamics(robot).fn
@@ -118,48 +120,118 @@ def test_jdot_qd_matches_finite_difference_of_J(name, robots, states):
     check(name, "J_dot_q_dot (finite diff.)", jdot, refs, tol=1e-7)
 
 
+def exact_mass_matrix_derivative(robot, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """M_dot = dM/dq [v] from Pinocchio's analytical RNEA derivatives (no finite difference):
+    RNEA(q, 0, e_i) = M(q) e_i + g(q), so column i of M_dot is (dtau/dq(q, 0, e_i) - dg/dq) v,
+    with derivatives along the tangent space (continuous joints included). Armature is
+    constant and drops out."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    dg = pin.computeGeneralizedGravityDerivatives(model, data, q).copy()
+    zero = np.zeros(model.nv)
+    columns = []
+    for i in range(model.nv):
+        dtau_dq, _, _ = pin.computeRNEADerivatives(model, data, q, zero, np.eye(model.nv)[i])
+        columns.append((dtau_dq - dg) @ v)
+    return np.array(columns).T
+
+
+N_MDOT = 100
+
+
 @pytest.mark.parametrize("name", ROBOTS)
-def test_coriolis_christoffel_properties(name, robots, states, references):
-    """C q_dot = Pinocchio's C q_dot; M_dot - 2C skew-symmetric with M_dot by a central
-    difference of
-    Pinocchio's M; M_dot = C + C^T."""
+def test_coriolis_satisfies_mdot_identities_against_exact_pinocchio_mdot(name, robots, states,
+                                                                        references):
+    """C q_dot = Pinocchio's C q_dot (1e-10, as every quantity here); with M_dot exact from
+    Pinocchio's RNEA derivatives: the derived M_dot = M_dot, M_dot = C + C^T and M_dot - 2C
+    skew-symmetric (assert_mdot_identities: 1e-12 relative, exact algebra on both sides)."""
     robot = robots[name]
     Q, V, _ = states[name]
     C, M_dot = evaluate(R.build_coriolis(robot).fn, Q, V)
     check(name, "C q_dot", np.einsum("kij,kj->ki", C, V), [r["Cqd"] for r in references[name]])
-    eps = 1e-6
-    skew, mdot_fd = [], []
-    for k in range(100):
-        q, v = Q[k], V[k]
-        Md = (mass_matrix(robot, integrate(robot, q, eps * v))
-              - mass_matrix(robot, integrate(robot, q, -eps * v))) / (2 * eps)
-        mdot_fd.append(Md)
-        N = Md - 2 * C[k]
-        skew.append(rel_err(N + N.T, 0 * N) / max(float(np.linalg.norm(N)), 1.0))
-    check(name, "M_dot (finite diff.)", M_dot[:100], mdot_fd, tol=1e-7)
-    worst = max(skew)
-    record_error(name, "M_dot-2C skew", worst, len(skew))
-    assert worst < 1e-7
+    exact = [exact_mass_matrix_derivative(robot, Q[k], V[k]) for k in range(N_MDOT)]
+    assert_mdot_identities(name, C[:N_MDOT], M_dot[:N_MDOT], exact)
+
+
+def assert_mdot_identities(name: str, C: np.ndarray, M_dot: np.ndarray,
+                           exact: list[np.ndarray]) -> None:
+    """M_dot (derived) = M_dot (exact), C + C^T = M_dot, (M_dot - 2C) + (M_dot - 2C)^T = 0,
+    each error over ||M_dot|| + 2 ||C||, the size of the terms summed (M_dot alone can be
+    small by cancellation: the double pendulum's is proportional to sin q2), below 1e-12."""
+    worst = {"M_dot (exact, RNEA derivs)": 0.0, "C + C^T = M_dot": 0.0, "M_dot-2C skew": 0.0}
+    for Ck, Mk, Ek in zip(C, M_dot, exact, strict=True):
+        scale = float(np.linalg.norm(Ek)) + 2 * float(np.linalg.norm(Ck))
+        if scale == 0.0:  # a Cartesian robot: M constant, C = 0
+            assert not Mk.any() and not Ck.any()
+            continue
+        S = Ek - 2 * Ck
+        for key, gap in (("M_dot (exact, RNEA derivs)", Mk - Ek),
+                         ("C + C^T = M_dot", Ck + Ck.T - Ek), ("M_dot-2C skew", S + S.T)):
+            worst[key] = max(worst[key], float(np.linalg.norm(gap)) / scale)
+    for key, err in worst.items():
+        record_error(name, key, err, len(exact))
+    assert max(worst.values()) < 1e-12, worst
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "double_pendulum"])
+def test_generated_coriolis_satisfies_mdot_identities(name):
+    """The same identities on the generated C (generated/<name>, coriolis), 1e-12 relative."""
+    from pathlib import Path
+
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+
+    root = Path(__file__).resolve().parents[1]
+    robot = load_task(root / "tasks" / f"{name}.toml").robot
+    Q, V, _ = random_states(robot, 50, seed=17)
+    out = load(root / "generated" / name)["coriolis"].batch(q=Q, q_dot=V)
+    exact = [exact_mass_matrix_derivative(robot, q, v) for q, v in zip(Q, V, strict=True)]
+    assert_mdot_identities(f"{name} (C)", out["C"], out["M_dot"], exact)
+
+
+def pinocchio_pose_rates(robot, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(X_dot, J_A) from Pinocchio alone: the frame's LOCAL_WORLD_ALIGNED velocity (v, omega)
+    and omega = E(gamma) gamma_dot with E = pin.rpy.computeRpyJacobian(gamma, WORLD), gamma =
+    pin.rpy.matrixToRpy(R); J_A = blockdiag(1, E^-1) J."""
+    import pinocchio as pin
+
+    model = robot.model
+    data = model.createData()
+    pin.forwardKinematics(model, data, q, v)
+    pin.updateFramePlacements(model, data)
+    fid = robot.frame_id
+    twist = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    E_inv = pin.rpy.computeRpyJacobianInverse(pin.rpy.matrixToRpy(data.oMf[fid].rotation),
+                                             pin.WORLD)
+    J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+    J_A = np.vstack([J[:3], E_inv @ J[3:]])
+    return np.concatenate([twist.linear, E_inv @ twist.angular]), J_A
 
 
 @pytest.mark.parametrize("name", ["panda", "ur5", "finger_edu", "random_tree", "urdf_chain"])
 def test_euler_pose_matches_pinocchio_rpy(name, robots, states, references):
+    """X, E against pin.rpy (1e-10); J_A and X_dot = J_A q_dot against Pinocchio's frame
+    velocity mapped by pin.rpy.computeRpyJacobianInverse, relative 1e-10 scaled by 1/cos(p)
+    (E^-1 has condition ~ 1/cos p near gimbal lock)."""
     robot = robots[name]
     Q, V, _ = states[name]
     X, P, J_A = evaluate(R.build_euler_pose(robot).fn, Q)
     refs = references[name]
     check(name, "X (pose, rpy)", X, [r["X"] for r in refs])
     check(name, "P (rpy rates)", P[:, 3:, 3:], [r["E"] for r in refs])
-    assert np.allclose(P[:, :3, :3], np.eye(3)) and not P[:, :3, 3:].any()
-    # Xdot = J_A q_dot is the time derivative of X: central difference along q_dot.
-    eps = 1e-6
-    fd = []
-    for q, v in zip(Q[:100], V[:100], strict=True):
-        Xp = evaluate(R.build_euler_pose(robot).fn, integrate(robot, q, eps * v)[None])[0][0]
-        Xm = evaluate(R.build_euler_pose(robot).fn, integrate(robot, q, -eps * v)[None])[0][0]
-        fd.append((Xp - Xm) / (2 * eps))
-    check(name, "J_A q_dot (finite diff.)", np.einsum("kij,kj->ki", J_A[:100], V[:100]), fd,
-          tol=1e-6)
+    assert np.array_equal(P[:, :3, :3], np.broadcast_to(np.eye(3), (len(Q), 3, 3)))
+    assert not P[:, :3, 3:].any() and not P[:, 3:, :3].any()
+    worst_rate, worst_ja = 0.0, 0.0
+    for k in range(len(Q)):
+        rate, ja = pinocchio_pose_rates(robot, Q[k], V[k])
+        scale = abs(np.cos(refs[k]["X"][4]))
+        worst_rate = max(worst_rate, rel_err(J_A[k] @ V[k], rate) * scale)
+        worst_ja = max(worst_ja, rel_err(J_A[k], ja) * scale)
+    record_error(name, "J_A q_dot (pin frame vel)", worst_rate, len(Q))
+    record_error(name, "J_A (pin rpy)", worst_ja, len(Q))
+    assert worst_rate < 1e-10 and worst_ja < 1e-10, (worst_rate, worst_ja)
 
 
 def test_mass_matrix_is_symmetric_positive_definite(robots, states):
