@@ -97,3 +97,60 @@ def test_model_hash_depends_on_what_defines_the_robot():
     assert a == load_urdf(urdf, "tool0").model_hash
     assert a != load_urdf(urdf, "ee_link").model_hash
     assert a != load_urdf(urdf, "tool0", ["wrist_3_joint"]).model_hash
+
+
+# An anisotropic payload with products of inertia, written in the task file's order
+# [ixx, iyy, izz, ixy, ixz, iyz] (derive/task.py), off-centre.
+PAYLOAD_MASS = 0.7
+PAYLOAD_COM = [0.03, -0.02, 0.05]
+PAYLOAD_INERTIA = [0.011, 0.017, 0.023, 0.002, -0.003, 0.001]
+
+
+def _payload_reference(ordered_as: tuple[int, ...]) -> pin.Model:
+    """The UR5 with the payload appended by Pinocchio (appendBodyToJoint at the tool frame's
+    placement), its inertia built here from the task-file numbers read in ``ordered_as``."""
+    model = pin.buildModelFromUrdf(str(example_robot_urdf("ur5")))
+    ixx, iyy, izz, ixy, ixz, iyz = (PAYLOAD_INERTIA[i] for i in ordered_as)
+    inertia = pin.Inertia(PAYLOAD_MASS, np.array(PAYLOAD_COM),
+                          np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+    frame = model.frames[model.getFrameId("tool0")]
+    model.appendBodyToJoint(frame.parentJoint, inertia, frame.placement)
+    return model
+
+
+def test_task_payload_matches_pinocchio_append_body(tmp_path):
+    """[robot.payload] in a task file -> the derived M and h equal Pinocchio's for the UR5 with
+    that body appended, 1e-12 relative (exact algebra, measured 6e-16) on 50 states; the same
+    numbers read as [ixx, ixy, iyy, ixz, iyz, izz] (Pinocchio's order) differ by > 1e-3
+    (measured 6e-3), so a component-order mistake cannot pass."""
+    import casadi as cs
+
+    from hybridgen.derive import robot as R
+    from hybridgen.derive.task import load_task
+
+    from reference import random_states, rel_err
+
+    text = (f'name = "ur5_payload"\n[robot]\nexample_robot_data = "ur5"\nframe = "tool0"\n'
+            f"[robot.payload]\nmass = {PAYLOAD_MASS}\ncom = {PAYLOAD_COM}\n"
+            f"inertia = {PAYLOAD_INERTIA}\n")
+    (tmp_path / "ur5_payload.toml").write_text(text)
+    robot = load_task(tmp_path / "ur5_payload.toml").robot
+    fn = R.build_dynamics(robot).fn
+    good = _payload_reference((0, 1, 2, 3, 4, 5))
+    wrong = _payload_reference((0, 3, 1, 4, 5, 2))
+    Q, V, _ = random_states(robot, 50, seed=8)
+    worst, gap = 0.0, np.inf
+    for q, v in zip(Q, V, strict=True):
+        out = fn(q=cs.DM(q), q_dot=cs.DM(v))
+        M, h = np.asarray(out["M"]), np.asarray(out["h"]).ravel()
+        for model, ours_vs in ((good, "good"), (wrong, "wrong")):
+            data = model.createData()
+            M_ref = pin.crba(model, data, q)
+            M_ref = np.triu(M_ref) + np.triu(M_ref, 1).T
+            err = max(rel_err(M, M_ref), rel_err(h, pin.nonLinearEffects(model, data, q, v)))
+            if ours_vs == "good":
+                worst = max(worst, err)
+            else:
+                gap = min(gap, err)
+    assert worst < 1e-12, worst
+    assert gap > 1e-3, gap
