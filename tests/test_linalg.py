@@ -19,6 +19,9 @@ def _evaluate(build, *shapes):
 
 @pytest.mark.parametrize("n", [1, 2, 6, 7])
 def test_cholesky_solve_inverse_and_pivot(n):
+    """Solve, inverse and B^T A^-1 B against numpy for SPD A of condition 1e6: relative 1e-9
+    (backward-stable Cholesky: forward error ~ eps cond = 2.2e-10, a factor 4.5 left for the
+    dimension); the pivot ratio in (0, 1]."""
     f = _evaluate(lambda A, B: (Cholesky(A).solve(B), Cholesky(A).inverse(),
                                 Cholesky(A).congruence_inverse(B), Cholesky(A).pivot_ratio),
                   (n, n), (n, 3))
@@ -42,6 +45,8 @@ def test_pivot_ratio_detects_singular_and_stays_finite():
 
 @pytest.mark.parametrize("m", [1, 2, 3, 4, 5])
 def test_householder_complement_is_orthonormal_null_space(m):
+    """X^T Q2 = 0 and Q2^T Q2 = 1 to 1e-13 (Householder QR is backward stable: ~6 eps = 1.3e-15
+    per entry, a factor 75 left for the accumulation over 6 reflections)."""
     f = _evaluate(lambda X: (householder_complement(X),), (6, m))
     rng = np.random.default_rng(m)
     cases = [rng.standard_normal((6, m)) for _ in range(30)]

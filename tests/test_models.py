@@ -29,15 +29,18 @@ def test_locked_positions_match_pinocchio_reduced_model():
     pin.framesForwardKinematics(robot.model, a, q)
     pin.framesForwardKinematics(reduced, b, q)
     fid = reduced.getFrameId("tool0")
-    assert np.allclose(a.oMf[robot.frame_id].homogeneous, b.oMf[fid].homogeneous)
+    # Same model, same algorithm: equal to roundoff (entries O(1) m).
+    assert np.allclose(a.oMf[robot.frame_id].homogeneous, b.oMf[fid].homogeneous, rtol=0,
+                       atol=1e-14)
 
 
 def test_continuous_and_unaligned_joint_kinds():
     robot = build_robot(pin.buildModelFromXML(URDF_CHAIN), "tip")
     assert [(j.kind, j.nq) for j in robot.joints] == [
         ("continuous", 2), ("revolute", 1), ("prismatic", 1)]
-    assert np.allclose(robot.joints[0].axis, [0.6, 0, 0.8])
-    assert np.allclose(robot.joints[2].axis, [0.48, 0.6, 0.64])
+    # Unit axes as written in the URDF: equal to the rounding of the decimals.
+    assert np.allclose(robot.joints[0].axis, [0.6, 0, 0.8], rtol=0, atol=1e-15)
+    assert np.allclose(robot.joints[2].axis, [0.48, 0.6, 0.64], rtol=0, atol=1e-15)
 
 
 @pytest.mark.parametrize(
