@@ -1,7 +1,8 @@
 """bench/run.py (make bench) in its quick mode: the harness builds and times every function,
 the Pinocchio C++ pipeline builds against the pin wheel and computes the same quantities as
 the generated code (run.py compares them before reporting), nothing allocates in the timed
-calls. Timings themselves are not asserted here: benchmarks are not tests."""
+calls, and the report is consistent with itself (ratios, call counts). Timings themselves are
+not asserted here: benchmarks are not tests."""
 
 from __future__ import annotations
 
@@ -9,6 +10,9 @@ import json
 import subprocess
 import sys
 from pathlib import Path
+
+import numpy as np
+import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -21,19 +25,36 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
     report = json.loads((tmp_path / "results.json").read_text())
     (task,) = report["tasks"]
     manifest = json.loads((ROOT / "generated" / "panda_rod" / "manifest.json").read_text())
-    assert set(task["functions"]) == set(manifest["functions"])
+    assert set(task["functions"]) == set(manifest["functions"])  # every function is timed
+    reps, per_rep = report["reps"], report["calls_per_rep"]
+    overhead = task["harness"]["timer_overhead_ns"]
     for name, entry in task["functions"].items():
         c = entry["c"]
-        assert c["calls"] == 2000 * 2, name
+        assert c["calls"] == per_rep * reps == 2000 * 2, name
         assert c["allocations"] == 0, name
-        assert c["status_not_ok"] == 0, name
-        assert 0 < c["median_ns"] <= c["p99_ns"], name
+        assert c["status_not_ok"] == 0 and entry["failed_draws"] == 0, name
+        assert len(c["rep_median_ns"]) == len(c["rep_p99_ns"]) == reps, name
+        # A timed call costs more than the clock read it is bracketed by, or it measured nothing.
+        assert overhead < c["median_ns"] <= c["p99_ns"], name
     agreement = task["pinocchio"]["max_relative_difference"]
     assert set(agreement) == {"dynamics", "decoupled_control"}
-    assert max(agreement.values()) < 1e-8
+    # Generated C vs the Pinocchio C++ pipeline on the same pools (|a - b| / max(1, |b|)):
+    # dynamics is the same exact algebra (1e-12; measured 1.4e-14); decoupled_control goes
+    # through Cholesky factors of Lambda and N^T Lambda N (1e-8, bench/run.py's bound;
+    # measured 3.8e-11).
+    assert agreement["dynamics"] < 1e-12
+    assert agreement["decoupled_control"] < 1e-8
     for name in agreement:
-        assert task["functions"][name]["pinocchio"]["allocations"] == 0
-        assert task["functions"][name]["ratio"] > 0
-    single = report["python"]["single"]["panda_rod.dynamics"]
-    assert single["call_ns"] > single["c_ns"] > 0
-    assert report["python"]["batch"]["evals_per_s"] > 0
+        pinocchio = task["functions"][name]["pinocchio"]
+        assert pinocchio["allocations"] == 0 and pinocchio["calls"] == per_rep * reps
+        assert task["functions"][name]["ratio"] == pytest.approx(
+            pinocchio["median_ns"] / task["functions"][name]["c"]["median_ns"], rel=1e-12)
+    for key in ("dynamics", "decoupled_control"):
+        single = report["python"]["single"][f"panda_rod.{key}"]
+        # A Python call is the C call plus the wrapper's work; c_ns is the C harness's median.
+        assert single["call_ns"] == pytest.approx(single["c_ns"] + single["overhead_ns"])
+        assert single["c_ns"] == task["functions"][key]["c"]["median_ns"]
+        assert single["overhead_ns"] > 0
+    batch = report["python"]["batch"]
+    assert batch["task"] == "panda_rod" and batch["count"] == 10_000
+    assert np.isfinite(batch["evals_per_s"]) and batch["evals_per_s"] > 0
