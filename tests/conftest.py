@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
+import os
 from collections import defaultdict
+from pathlib import Path
 
 import pytest
 
@@ -12,6 +15,9 @@ from reference import example_robots
 # fails for a generated function no test looks up (a lookup is how a test calls one; the C
 # vs CasADi sweep of test_runtime iterates module.functions and does not count).
 LOOKED_UP: set[tuple[str, str]] = set()
+# (task, function) -> the test files that looked it up; written as JSON to the file named by
+# $HYBRIDGEN_LOOKUPS at the end of the session, to see which test covers what.
+LOOKED_UP_BY: dict[tuple[str, str], set[str]] = defaultdict(set)
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -22,11 +28,18 @@ def _record_lookups():
 
     def getitem(self, name):
         LOOKED_UP.add((self.name, name))
+        current = os.environ.get("PYTEST_CURRENT_TEST", "?")
+        LOOKED_UP_BY[(self.name, name)].add(current.split("::")[0])
         return original(self, name)
 
     GeneratedModule.__getitem__ = getitem
     yield
     GeneratedModule.__getitem__ = original
+    target = os.environ.get("HYBRIDGEN_LOOKUPS")
+    if target:
+        Path(target).write_text(json.dumps(
+            {f"{task}.{fn}": sorted(files) for (task, fn), files in sorted(LOOKED_UP_BY.items())},
+            indent=1))
 
 
 def pytest_collection_modifyitems(session, config, items):
@@ -67,7 +80,6 @@ def rank_modules(tmp_path_factory):
     """{r: (task, module)} for r = 1..5: the UR5 (6 DoF, tool0) with a run-time contact of
     rank r, every contact function generated and compiled."""
     import dataclasses
-    from pathlib import Path
 
     from hybridgen.derive.codegen import generate
     from hybridgen.derive.contact import ContactSpec

@@ -234,6 +234,32 @@ def test_euler_pose_matches_pinocchio_rpy(name, robots, states, references):
     assert worst_rate < 1e-10 and worst_ja < 1e-10, (worst_rate, worst_ja)
 
 
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_generated_euler_pose_matches_pinocchio_rpy(name):
+    """The generated C (generated/<name>, euler_pose): X against pin.rpy.matrixToRpy of
+    Pinocchio's frame placement, P's angular block against computeRpyJacobian(WORLD), J_A q_dot
+    against the frame velocity mapped by computeRpyJacobianInverse (1e-10 relative, J_A scaled
+    by cos p as in test_euler_pose_matches_pinocchio_rpy)."""
+    from pathlib import Path
+
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+
+    root = Path(__file__).resolve().parents[1]
+    robot = load_task(root / "tasks" / f"{name}.toml").robot
+    Q, V, _ = random_states(robot, 100, seed=23)
+    out = load(root / "generated" / name)["euler_pose"].batch(q=Q)
+    worst = 0.0
+    for k in range(len(Q)):
+        ref = pinocchio_reference(robot, Q[k], V[k], 0 * V[k])
+        rate, ja = pinocchio_pose_rates(robot, Q[k], V[k])
+        scale = abs(np.cos(ref["X"][4]))
+        worst = max(worst, rel_err(out["X"][k], ref["X"]), rel_err(out["P"][k][3:, 3:], ref["E"]),
+                    rel_err(out["J_A"][k] @ V[k], rate) * scale, rel_err(out["J_A"][k], ja) * scale)
+    record_error(f"{name} (C)", "euler_pose (pin rpy)", worst, len(Q))
+    assert worst < 1e-10, worst
+
+
 def test_mass_matrix_is_symmetric_positive_definite(robots, states):
     for name in ROBOTS:
         Q, V, _ = states[name]
