@@ -36,7 +36,7 @@ def test_compiled_c_matches_casadi_and_pinocchio(name, modules, tasks):
     Q, V, A = random_states(robot, N_STATES, seed=11)
     for fn_name in tasks[name].functions:
         fn = DERIVATIONS[fn_name].build(tasks[name]).fn
-        c_fn = modules[name][fn_name]
+        c_fn = modules[name].functions[fn_name]  # C vs CasADi: not a reference, not counted
         args = {"q": Q, "q_dot": V, "q_ddot": A}
         inputs = {p: args[p] for p in fn.name_in()}
         batch = c_fn.batch(**inputs)
@@ -205,3 +205,29 @@ def test_unknown_function_and_folder():
     module = load(ROOT / "generated/double_pendulum")
     with pytest.raises(KeyError, match="has no function 'euler_pose'"):
         module["euler_pose"]
+
+
+def test_generated_projections_are_the_oblique_projectors():
+    """panda_rod's projections (000 (5)-(8)) against projectors built here by a linear solve:
+    Omega_f = X diag(1_r, 0) X^-1 with X = [N, A T] (onto range N along range A T), Omega_m =
+    Y diag(1_{6-r}, 0) Y^-1 with Y = [T, B N], the barred ones their complements; 100 random
+    contacts (condition <= 30 each) and SPD A, B of condition 1e3: relative 1e-10 (the solves
+    lose ~ eps cond(X) <= 1e-11)."""
+    from reference import random_contact, random_spd
+
+    fn = load(ROOT / "generated" / "panda_rod")["projections"]
+    rng = np.random.default_rng(29)
+    r = 2
+    worst = 0.0
+    for _ in range(100):
+        N, T = random_contact(rng, r)
+        A, B = random_spd(rng), random_spd(rng)
+        out = fn(N=N, T=T, A=A, B=B)
+        X, Y = np.hstack([N, A @ T]), np.hstack([T, B @ N])
+        Omega_f = X @ np.diag([1.0] * r + [0.0] * (6 - r)) @ np.linalg.inv(X)
+        Omega_m = Y @ np.diag([1.0] * (6 - r) + [0.0] * r) @ np.linalg.inv(Y)
+        for key, ref in (("Omega_f", Omega_f), ("Omega_f_bar", np.eye(6) - Omega_f),
+                         ("Omega_m", Omega_m), ("Omega_m_bar", np.eye(6) - Omega_m)):
+            worst = max(worst, rel_err(out[key], ref))
+    record_error("panda_rod", "projections vs oblique projectors", worst, 100)
+    assert worst < 1e-10, worst

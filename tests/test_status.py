@@ -63,7 +63,10 @@ def library(task: str) -> ctypes.CDLL:
 
 
 def function(task: str, fn: str) -> GeneratedFunction:
-    return module(task)[fn]
+    """Through ``.functions``, not ``module[fn]``: a status test is no reference check, so it
+    must not count for tests/test_coverage.py (which would otherwise pass for every function
+    this file parametrises over)."""
+    return module(task).functions[fn]
 
 
 def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndarray]]:
