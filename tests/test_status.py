@@ -350,9 +350,6 @@ def test_eval_failed_is_unreachable_casadi_kernels_always_return_zero(task):
         assert wrapper and "STATUS_EVAL_FAILED" in wrapper.group(0), fn
 
 
-@pytest.mark.xfail(strict=True, reason="derive/templates/task.h.j2 documents EVAL_FAILED as "
-                   "'the CasADi kernel returned an error' without saying that SX kernels never "
-                   "do (derive/ is not this test's to change)")
 def test_header_says_eval_failed_is_unreachable():
     header = (ROOT / "generated" / "panda" / "panda.h").read_text()
     line = next(ln for ln in header.splitlines() if "STATUS_EVAL_FAILED" in ln)

@@ -52,7 +52,9 @@ STATUSES: tuple[Status, ...] = (
     Status(-2, "NONFINITE_INPUT", "an input holds NaN or Inf; outputs are zero"),
     Status(-3, "NONFINITE_OUTPUT", "the result is not finite (singular configuration?); "
                                    "outputs are zero"),
-    Status(-4, "EVAL_FAILED", "the CasADi kernel returned an error; outputs are zero"),
+    Status(-4, "EVAL_FAILED", "the CasADi kernel returned an error; outputs are zero (never "
+                              "returned by the SX kernels generated here, whose only return "
+                              "is 0: kept for kernels that can fail)"),
     Status(-5, "SINGULAR", f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD!r} (singular "
                            "configuration or ill-conditioned input); outputs are zero"),
     Status(-6, "INVALID_INPUT", f"an input that must be symmetric is not (relative "
