@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from hybridgen.derive.contact import (
@@ -18,23 +19,43 @@ from hybridgen.derive.contact import (
     unit_force,
 )
 
-from reference import null_space, random_contact
+from reference import null_space, random_contact, rel_err
 
 FRAME = "tcp"
 FIG1 = {"vertices": [{"position": [0.0, 0.25, 0.0], "normal": [0.0, 0.3, -1.0]},
                      {"position": [0.0, -0.25, 0.0], "normal": [1.0, -0.2, 0.3]}]}
 
 
-def test_force_and_motion_transforms_are_reciprocal():
+def test_force_and_motion_transforms_are_pinocchios_inverse_action():
+    """motion_transform(R, p), force_transform(R, p) (A -> B, B = SE3(R, p) in A) equal
+    Pinocchio's action and dual action matrices of SE3(R, p)^-1 and its actInv on a Motion
+    and a Force; the power is invariant. Exact algebra on O(1) entries: 1e-14 relative."""
     rng = np.random.default_rng(0)
     for _ in range(20):
-        R, _ = np.linalg.qr(rng.standard_normal((3, 3)))
-        R *= np.sign(np.linalg.det(R))
+        R = pin.exp3(rng.standard_normal(3))
         p = rng.standard_normal(3)
+        M = pin.SE3(R, p)
         Xm, Xf = motion_transform(R, p), force_transform(R, p)
-        assert np.allclose(Xf, np.linalg.inv(Xm).T, atol=1e-13)
+        assert rel_err(Xm, M.inverse().toActionMatrix()) <= 1e-14
+        assert rel_err(Xf, M.inverse().toDualActionMatrix()) <= 1e-14
         m, f = rng.standard_normal(6), rng.standard_normal(6)
-        assert np.isclose((Xf @ f) @ (Xm @ m), f @ m)  # the power is invariant
+        assert rel_err(Xm @ m, M.actInv(pin.Motion(m)).vector) <= 1e-14
+        assert rel_err(Xf @ f, M.actInv(pin.Force(f)).vector) <= 1e-14
+        scale = np.linalg.norm(Xf @ f) * np.linalg.norm(Xm @ m)
+        assert abs((Xf @ f) @ (Xm @ m) - f @ m) <= 1e-14 * scale  # the power is invariant
+
+
+def test_unit_force_and_rotation_twist_are_pinocchios_placed_vectors():
+    """[d; p x d] and [p x a; a] are a unit force and a unit rotation placed at p: Pinocchio's
+    SE3(1, p).act of Force(d, 0) and Motion(0, a) (exact algebra: 1e-14 relative)."""
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        p, d = rng.standard_normal(3), rng.standard_normal(3)
+        place = pin.SE3(np.eye(3), p)
+        unit = d / np.linalg.norm(d)
+        assert rel_err(unit_force(p, d), place.act(pin.Force(unit, np.zeros(3))).vector) <= 1e-14
+        assert rel_err(rotation_twist(p, d),
+                       place.act(pin.Motion(np.zeros(3), unit)).vector) <= 1e-14
 
 
 def test_unit_force_and_rotation_twist_are_reciprocal_when_the_lines_meet():
@@ -70,7 +91,8 @@ def test_check_contact_errors(N, T, message):
 def test_parse_vertices_builds_unit_force_columns():
     spec = parse_contact(FIG1, FRAME)
     assert spec.kind == "vertices" and spec.rank == 2
-    assert spec.normals is not None and np.allclose(np.linalg.norm(spec.normals, axis=1), 1)
+    assert spec.normals is not None
+    assert np.abs(np.linalg.norm(spec.normals, axis=1) - 1.0).max() <= 1e-15  # normalised
 
 
 @pytest.mark.parametrize(("table", "message"), [
@@ -144,8 +166,7 @@ def test_raibert_craig_check_accepts_what_a_frame_can_describe():
     frame is: the check must not reject it."""
     rng = np.random.default_rng(3)
     for _ in range(10):
-        R, _ = np.linalg.qr(rng.standard_normal((3, 3)))
-        Xf = force_transform(R * np.sign(np.linalg.det(R)), rng.standard_normal(3))
-        plane = np.linalg.inv(Xf) @ np.eye(6)[:, [2, 3, 4]]
+        frame = pin.SE3(pin.exp3(rng.standard_normal(3)), rng.standard_normal(3))
+        plane = frame.toDualActionMatrix() @ np.eye(6)[:, [2, 3, 4]]  # frame -> world
         assert raibert_craig_spans(plane) != []
     assert null_space(np.eye(6)[:, [2, 3, 4]]).shape == (6, 3)
