@@ -13,7 +13,6 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.codegen import generate
-from hybridgen.derive.contact import force_transform, motion_transform
 from hybridgen.derive.models import load_urdf
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import StatusError, load
@@ -74,32 +73,67 @@ def _frame(robot, q):
 # --- contact geometry --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", CONTACT_TASKS)
-def test_contact_geometry_against_pinocchio(name, tasks, modules):
-    """N(q), T(q) from the task's constants (numpy transforms / Pinocchio frames), N^T T = 0,
-    and T_dot_beta: N^T T_dot_beta = -Ndot^T theta with Ndot by central differences."""
-    task, module = tasks[name], modules[name]
+def _world_normals_task(task):
+    """panda_plane with its three normals read as world coordinates about the world origin
+    (a horizontal plane at z = 0.4: f_z, and the couples about x and y): the world-frame
+    branch of ``contact`` for normals, which no task file has."""
+    assert task.contact.kind == "normals" and task.contact.frame == "operational"
+    normals = np.column_stack([unit_force([0.0, 0.0, 0.4], [0.0, 0.0, 1.0]),
+                               np.eye(6)[:, 3], np.eye(6)[:, 4]])
+    contact = dataclasses.replace(task.contact, frame="world", vectors=normals)
+    return dataclasses.replace(task, name="panda_plane_world", contact=contact,
+                               functions=("contact",))
+
+
+def unit_force(point, direction):
+    """[d; p x d] for a unit force along d through p: Pinocchio's SE3(1, p).act(Force(d, 0))."""
+    d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    return pin.SE3(np.eye(3), np.asarray(point, float)).act(pin.Force(d, np.zeros(3))).vector
+
+
+@pytest.fixture(scope="module")
+def world_normals(tasks, tmp_path_factory):
+    task = _world_normals_task(tasks["panda_plane"])
+    return task, load(generate(task, tmp_path_factory.mktemp("world") / task.name))
+
+
+def _geometry_reference(spec, oMf: pin.SE3) -> tuple[str, np.ndarray]:
+    """Which of N, T the spec gives, and its value LWA at the frame origin o, from Pinocchio:
+    a vertex (op-frame position r, world normal n) is the force n through o + R r; operational
+    normals/tangents are moved by SE3(R, 0).act; world ones, written about the world origin, by
+    SE3(1, o).actInv (the world origin's vectors seen at o)."""
+    R, o = oMf.rotation, oMf.translation
+    if spec.kind == "vertices":
+        return "N", np.column_stack([
+            pin.SE3(np.eye(3), R @ p).act(pin.Force(n, np.zeros(3))).vector
+            for p, n in zip(spec.positions, spec.normals, strict=True)])
+    placement = pin.SE3(R, np.zeros(3)) if spec.frame == "operational" else pin.SE3(
+        np.eye(3), o).inverse()
+    spatial = pin.Force if spec.kind == "normals" else pin.Motion
+    cols = [placement.act(spatial(col)).vector for col in spec.vectors.T]
+    return ("N" if spec.kind == "normals" else "T"), np.column_stack(cols)
+
+
+@pytest.mark.parametrize("name", CONTACT_TASKS + ["panda_plane_world"])
+def test_contact_geometry_against_pinocchio(name, tasks, modules, world_normals):
+    """N(q), T(q) from the task's constants moved by Pinocchio's SE3 actions of the frame
+    placement (tool or world frame), N^T T = 0, theta = J q_dot - v_e, and T_dot_beta:
+    N^T T_dot_beta = -Ndot^T theta with Ndot by central differences. Exact algebra on O(1)
+    entries: 1e-13 relative; the difference (step 1e-6, O(eps^2) ~ 1e-12 truncation and
+    1e-16/1e-6 = 1e-10 rounding, times |theta| ~ 3) is held to 1e-7."""
+    task, module = world_normals if name == "panda_plane_world" else (tasks[name], modules[name])
     spec, robot = task.contact, task.robot
     rng = np.random.default_rng(7)
-    worst_n = worst_b = 0.0
+    worst_n = worst_b = worst_nt = 0.0
     for _ in range(30):
         q, v = _near_ready(rng, robot), rng.standard_normal(robot.nv)
         v_e = rng.standard_normal(6)
         out = module["contact"](q=q, q_dot=v, v_e=v_e)
         N, T = out["N"].reshape(6, -1), out["T"].reshape(6, -1)
-        oMf = _frame(robot, q)
-        R, o = oMf.rotation, oMf.translation
-        if spec.kind == "vertices":
-            ref = np.column_stack([np.concatenate([n, np.cross(R @ p, n)])
-                                   for p, n in zip(spec.positions, spec.normals, strict=True)])
-            worst_n = max(worst_n, rel_err(N, ref))
-        elif spec.kind == "normals" and spec.frame == "operational":
-            worst_n = max(worst_n, rel_err(N, force_transform(R.T, np.zeros(3)) @ spec.vectors))
-        elif spec.kind == "normals":
-            worst_n = max(worst_n, rel_err(N, force_transform(np.eye(3), o) @ spec.vectors))
-        else:  # tangents in world coordinates
-            worst_n = max(worst_n, rel_err(T, motion_transform(np.eye(3), o) @ spec.vectors))
-        assert np.abs(N.T @ T).max() < 1e-13
+        which, ref = _geometry_reference(spec, _frame(robot, q))
+        worst_n = max(worst_n, rel_err(N if which == "N" else T, ref))
+        worst_nt = max(worst_nt, float(np.linalg.norm(N.T @ T))
+                       / (np.linalg.norm(N) * np.linalg.norm(T)))
         theta = out["theta"]
         J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.frame_id,
                                      pin.LOCAL_WORLD_ALIGNED)
@@ -109,9 +143,10 @@ def test_contact_geometry_against_pinocchio(name, tasks, modules):
         Nm = module["contact"](q=pin.integrate(robot.model, q, -eps * v), q_dot=v, v_e=v_e)["N"]
         Ndot = (Np - Nm).reshape(6, -1) / (2 * eps)
         worst_b = max(worst_b, rel_err(-N.T @ out["T_dot_beta"], Ndot.T @ theta))
-    record_error(name, "N(q), T(q)", worst_n, 30)
+    record_error(name, "N(q), T(q) vs Pinocchio", worst_n, 30)
+    record_error(name, "N^T T / |N||T|", worst_nt, 30)
     record_error(name, "T_dot_beta (finite diff.)", worst_b, 30)
-    assert worst_n < 1e-13 and worst_b < 1e-7
+    assert worst_n < 1e-13 and worst_nt < 1e-13 and worst_b < 1e-7
 
 
 # --- contact dynamics against the plant -------------------------------------------------------
