@@ -23,6 +23,8 @@ from conftest import record_error
 from reference import (
     PANDA_FINGERS,
     PANDA_READY,
+    null_space,
+    pinocchio_reference,
     random_configuration,
     random_contact,
     random_spd,
@@ -286,6 +288,162 @@ def test_singular_arm_configuration_gives_status_singular(rank_modules):
                                     B=np.eye(6), theta_dot_prime_u=np.zeros(6), f_c_u=np.zeros(6),
                                     tau_0=np.zeros(6))
     assert err.value.status == -5
+
+
+# --- the task files' own functions against Pinocchio and the paper's formulas ----------------
+
+
+def _omega_f(N, A):
+    """(5), 000: N (N^T A^-1 N)^-1 N^T A^-1 (numpy)."""
+    AiN = np.linalg.solve(A, N)
+    return N @ np.linalg.solve(N.T @ AiN, AiN.T)
+
+
+def _omega_m(T, B):
+    """(7), 000: T (T^T B^-1 T)^-1 T^T B^-1 (numpy)."""
+    BiT = np.linalg.solve(B, T)
+    return T @ np.linalg.solve(T.T @ BiT, BiT.T)
+
+
+def _task_contact(task, q):
+    """(N, T) of a task with a fixed geometry, from Pinocchio (N or T as the task gives it,
+    the other its numpy null space)."""
+    which, ref = _geometry_reference(task.contact, _frame(task.robot, q))
+    return (ref, null_space(ref)) if which == "N" else (null_space(ref), ref)
+
+
+@pytest.mark.parametrize("name", ["panda_plane", "ur5_cone_groove"])
+def test_task_dynamics_equal_pinocchio(name, tasks, modules):
+    """M, h, g, oMf, J, J_dot q_dot of the task's own generated ``dynamics`` against
+    Pinocchio (crba, nonLinearEffects, frame placement and LWA Jacobians). Exact algebra in
+    another operation order: 1e-12 relative (foundation: <= 6.4e-14 measured elsewhere)."""
+    task, module = tasks[name], modules[name]
+    robot = task.robot
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(20):
+        q, v = _near_ready(rng, robot), rng.standard_normal(robot.nv)
+        out = module["dynamics"](q=q, q_dot=v)
+        ref = pinocchio_reference(robot, q, v, np.zeros(robot.nv))
+        for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
+            worst = max(worst, rel_err(out[key].reshape(ref[key].shape), ref[key]))
+    record_error(name, "dynamics vs Pinocchio", worst, 20)
+    assert worst < 1e-12
+
+
+def _kkt(M, h, J, Jdqd, N, Phi_e, b_e, Tdb, tau):
+    """The contact model (13)-(16) of 000 as one numpy solve over Pinocchio's M, h, J, J_dot
+    q_dot: M q_ddot + h = tau - J^T N alpha (f_c = N alpha is what the robot applies) and
+    N^T thetadot' = 0 with thetadot' = J q_ddot + J_dot q_dot - a_e - T_dot_beta,
+    a_e = Phi_e f_c + b_e. Returns (thetadot', f_c, cond(K))."""
+    nv = M.shape[0]
+    K = np.block([[M, J.T @ N], [N.T @ J, -N.T @ Phi_e @ N]])
+    sol = np.linalg.solve(K, np.concatenate([tau - h, N.T @ (b_e + Tdb - Jdqd)]))
+    q_ddot, alpha = sol[:nv], sol[nv:]
+    f_c = N @ alpha
+    return J @ q_ddot + Jdqd - Phi_e @ f_c - b_e - Tdb, f_c, float(np.linalg.cond(K))
+
+
+@pytest.mark.parametrize("name", ["panda_plane", "ur5_cone_groove"])
+def test_task_decoupled_control_gives_24_and_25_on_a_pinocchio_kkt_solve(name, tasks, modules):
+    """The task's ``decoupled_control`` (21) at its own contact geometry (N, T from Pinocchio),
+    random SPD A, B, SPSD Phi_e of every rank, random T_dot_beta, b_e, commands and tau_0:
+    the KKT solve of the model over Pinocchio's M, h, J gives thetadot' = Omega_m(B)
+    thetadot'_u (24) and f_c = Omega_f(A) f_c_u (25), Omega from (5), (7) in numpy. Bound
+    1e-9 relative: the solve's error is ~eps cond(K) (cond(K) <= 1e7 is asserted, so 2e-9 at
+    worst, 1e-10 typical); the tasks' regular configurations keep it there."""
+    task, module = tasks[name], modules[name]
+    robot = task.robot
+    rng = np.random.default_rng(12)
+    worst = worst_cond = 0.0
+    for rank_e in range(7):
+        for _ in range(3):
+            q = (_near_ready(rng, robot) if robot.nq == 7
+                 else _regular_configuration(robot, rng))
+            v = rng.standard_normal(robot.nv)
+            N, T = _task_contact(task, q)
+            A, B = random_spd(rng, cond=1e2), random_spd(rng, cond=1e2)
+            Phi_e, b_e = 0.1 * random_spsd(rng, rank_e), rng.standard_normal(6)
+            Tdb, tdu, fcu = (rng.standard_normal(6) for _ in range(3))
+            out = module["decoupled_control"](
+                q=q, q_dot=v, N=N, T=T, T_dot_beta=Tdb, Phi_e=Phi_e, b_e=b_e, A=A, B=B,
+                theta_dot_prime_u=tdu, f_c_u=fcu, tau_0=rng.standard_normal(robot.nv))
+            ref = pinocchio_reference(robot, q, v, np.zeros(robot.nv))
+            tdp, f_c, cond = _kkt(ref["M"], ref["h"], ref["J"], ref["J_dot_q_dot"], N, Phi_e,
+                                  b_e, Tdb, out["tau"])
+            worst_cond = max(worst_cond, cond)
+            worst = max(worst, rel_err(tdp, _omega_m(T, B) @ tdu),
+                        rel_err(f_c, _omega_f(N, A) @ fcu),
+                        rel_err(out["theta_dot_prime_cmd"], _omega_m(T, B) @ tdu),
+                        rel_err(out["f_c_cmd"], _omega_f(N, A) @ fcu))
+    record_error(name, "decoupling (24), (25) vs Pinocchio KKT", worst, 21)
+    assert worst_cond < 1e7
+    assert worst < 1e-9
+
+
+def test_task_force_loop_of_the_plane(tasks, modules):
+    """panda_plane's Fig. 5 loop (r = 3) against numpy: alpha_meas =
+    (N^T L^-1 N)^-1 N^T L^-1 f_meas, z+ = z + dt e, f_c_u = N (alpha_d + k_p e + k_i z+),
+    power = theta^T f_meas, power_projected = theta^T N alpha_meas. Solves of cond <= 1e2
+    Lambda_0o and cond(N) = 1: 1e-12 relative."""
+    task, module = tasks["panda_plane"], modules["panda_plane"]
+    rng = np.random.default_rng(13)
+    worst = 0.0
+    for _ in range(30):
+        N, _ = _task_contact(task, _near_ready(rng, task.robot))
+        L0o = random_spd(rng, cond=1e2)
+        f, theta = rng.standard_normal(6), rng.standard_normal(6)
+        alpha_d, z = rng.standard_normal(3), rng.standard_normal(3)
+        k_p, k_i, dt = rng.uniform(0.1, 1.0, 3), rng.uniform(1.0, 10.0, 3), np.array([1e-3])
+        out = module["force_loop"](f_meas=f, theta=theta, N=N, Lambda_0o=L0o, alpha_d=alpha_d,
+                                   z=z, k_p=k_p, k_i=k_i, dt=dt)
+        LiN = np.linalg.solve(L0o, N)
+        alpha = np.linalg.solve(N.T @ LiN, LiN.T @ f)
+        e = alpha_d - alpha
+        z_next = z + dt * e
+        worst = max(worst, rel_err(out["alpha_meas"], alpha), rel_err(out["z_next"], z_next),
+                    rel_err(out["f_c_u"], N @ (alpha_d + k_p * e + k_i * z_next)),
+                    abs(out["power"].item() - theta @ f) / (np.linalg.norm(theta)
+                                                           * np.linalg.norm(f)),
+                    abs(out["power_projected"].item() - theta @ N @ alpha)
+                    / (np.linalg.norm(theta) * np.linalg.norm(N @ alpha)))
+    record_error("panda_plane", "force loop vs numpy", worst, 30)
+    assert worst < 1e-12
+
+
+def test_rod_complement_spans_the_reciprocal_complement(tasks, modules):
+    """panda_rod's ``complement`` at the rod's N(q): N^T T = 0, T^T T = 1 and T T^T equals the
+    projector onto numpy's SVD null space of N^T (orthonormal bases of one subspace). Exact
+    algebra on cond(N) ~ 2 matrices: 1e-13."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    rng = np.random.default_rng(14)
+    worst = 0.0
+    for _ in range(30):
+        N, T_ref = _task_contact(task, _near_ready(rng, task.robot))
+        T = module["complement"](N=N)["T"].reshape(6, 4)
+        worst = max(worst, float(np.linalg.norm(N.T @ T)) / np.linalg.norm(N),
+                    float(np.linalg.norm(T.T @ T - np.eye(4))),
+                    float(np.linalg.norm(T @ T.T - T_ref @ T_ref.T)))
+    record_error("panda_rod", "complement vs SVD null space", worst, 30)
+    assert worst < 1e-13
+
+
+def test_rod_projections_general_are_3_and_4(tasks, modules):
+    """panda_rod's ``projections_general`` for the rod's N(q), T from numpy and complements
+    N' = null(T^T) + N X, T' = null(N^T) + T Y (random X, Y): equal to N' (T^T N')^-1 T^T (3)
+    and T' (N^T T')^-1 N^T (4) written in numpy. Solves of cond <= ~1e2: 1e-12 relative."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    rng = np.random.default_rng(15)
+    worst = 0.0
+    for _ in range(30):
+        N, T = _task_contact(task, _near_ready(rng, task.robot))
+        Np = null_space(N) + N @ rng.standard_normal((2, 4))
+        Tp = null_space(T) + T @ rng.standard_normal((4, 2))
+        g = module["projections_general"](N=N, T=T, N_prime=Np, T_prime=Tp)
+        worst = max(worst, rel_err(g["Omega_f_bar_general"], Np @ np.linalg.solve(T.T @ Np, T.T)),
+                    rel_err(g["Omega_m_bar_general"], Tp @ np.linalg.solve(N.T @ Tp, N.T)))
+    record_error("panda_rod", "projections_general vs (3), (4)", worst, 30)
+    assert worst < 1e-12
 
 
 # --- Fig. 5 force loop ---------------------------------------------------------------------------
