@@ -16,10 +16,19 @@ from hybridgen.runtime.scenarios.contact import push_scenario
 from hybridgen.runtime.simulation import TranslatingEnvironment
 
 from conftest import record_error
-from reference import random_configuration, random_contact, random_spd, random_spsd, rel_err
+from reference import (
+    PANDA_READY,
+    null_space,
+    random_configuration,
+    random_contact,
+    random_spd,
+    random_spsd,
+    rel_err,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 RANKS = [1, 2, 3, 4, 5]
+CONFIGURATIONS = 6  # regular configurations per rank in the closed-form check of (14), (15)
 
 
 def solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1):
@@ -86,17 +95,22 @@ def test_contact_force_12_matches_the_full_solve(d, rank_modules):
 @pytest.mark.parametrize("d", RANKS)
 def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
     """Same q, q_dot, u_m, u_f; random Phi^e of every rank and random b^e, b^c: a1^r = u_m and
-    f2^c + (Phi22^r)^-1 a2^r = u_f to 1e-9, while f2^c and a2^r themselves change."""
+    f2^c + (Phi22^r)^-1 a2^r = u_f to 1e-9, while f2^c and a2^r themselves change. Six regular
+    configurations per rank (sigma_min(J) >= 0.05), drawn until six are found."""
     task, module = rank_modules[d]
     robot = task.robot
     model, data = robot.model, robot.model.createData()
     rng = np.random.default_rng(900 + d)
     worst = worst_pin = 0.0
-    for _ in range(6):
+    used = drawn = 0
+    while used < CONFIGURATIONS:  # draw until CONFIGURATIONS regular ones (sigma_min(J) >= 0.05)
+        drawn += 1
+        assert drawn < 20 * CONFIGURATIONS, "regular configurations are too rare"
         q, v = random_configuration(robot, rng), rng.standard_normal(6)
         J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
         if np.linalg.svd(J, compute_uv=False)[-1] < 0.05:
             continue
+        used += 1
         T2, S1 = random_contact(rng, d)
         u_m, u_f = rng.standard_normal(6 - d), rng.standard_normal(d)
         out = module["unknown_env_control"](q=q, q_dot=v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
@@ -129,8 +143,8 @@ def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
                         np.linalg.norm(f2 + np.linalg.solve(Phi22, a2) - u_f) / scale_f)
             seen.append(f2)
         assert np.ptp(np.array(seen), axis=0).max() > 1e-3  # the contact force does change
-    record_error(f"ur5 d={d}", "(14), (15) for every Phi_e", worst, 42)
-    record_error(f"ur5 d={d}", "Phi_r, b_r vs Pinocchio", worst_pin, 6)
+    record_error(f"ur5 d={d}", "(14), (15) for every Phi_e", worst, 7 * used)
+    record_error(f"ur5 d={d}", "Phi_r, b_r vs Pinocchio", worst_pin, used)
     assert worst < 1e-9 and worst_pin < 1e-9
 
 
@@ -150,6 +164,83 @@ def test_constraint_7_binds_only_the_second_block(d, rank_modules):
         assert np.abs(coords - np.vstack([np.eye(6 - d), np.zeros((d, 6 - d))])).max() < 1e-10
         a_r, _, a_e = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
         assert rel_err(T2.T @ (a_r - a_e), T2.T @ b_c) < 1e-10
+
+
+# --- panda_push's own functions at its vertex contact ----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def push_task():
+    return load_task(ROOT / "tasks" / "panda_push.toml"), load(ROOT / "generated" / "panda_push")
+
+
+def _push_state(task, rng):
+    """q near the Panda's ready pose, q_dot, and from Pinocchio: T2 = N (the tip's unit normal
+    force, LWA at the tip, which is the frame origin: [n; 0]), S1 = its numpy null space,
+    Phi^r = J M^-1 J^T and b^r = the frame's acceleration at tau = 0."""
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
+    pin.framesForwardKinematics(model, data, q)
+    n = task.contact.normals[0]
+    R = data.oMf[robot.frame_id].rotation
+    T2 = pin.SE3(np.eye(3), R @ task.contact.positions[0]).act(
+        pin.Force(n, np.zeros(3))).vector
+    J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    pin.computeAllTerms(model, data, q, v)
+    M = np.triu(data.M) + np.triu(data.M, 1).T
+    b_r = J @ pin.aba(model, data, q, v, np.zeros(7))
+    pin.forwardKinematics(model, data, q, v, np.zeros(7))
+    b_r += pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
+                                             pin.LOCAL_WORLD_ALIGNED).vector
+    return null_space(T2[:, None]), T2, J @ np.linalg.solve(M, J.T), b_r
+
+
+def test_push_special_basis_at_the_tip(push_task):
+    """panda_push's ``special_basis`` with Phi^r = J M^-1 J^T from Pinocchio: T1 =
+    Phi^-1 S1 (S1^T Phi^-1 S1)^-1, S2 = Phi T2 (T2^T Phi T2)^-1 (004 Sec. 3.3, numpy), so that
+    [S1 S2]^T [T1 T2] = 1 and (T1 T2)^T Phi (T1 T2) is block diagonal (5). Solves with
+    cond(Phi^r) ~ 1e3 (the Panda's J M^-1 J^T): 1e-11 relative."""
+    task, module = push_task
+    rng = np.random.default_rng(1100)
+    worst = 0.0
+    for _ in range(30):
+        S1, T2, Phi, _ = _push_state(task, rng)
+        out = module["special_basis"](S1=S1, T2=T2, Phi_r=Phi)
+        T1, S2 = out["T1"].reshape(6, 5), out["S2"].reshape(6, 1)
+        PiS1 = np.linalg.solve(Phi, S1)
+        worst = max(worst, rel_err(T1, PiS1 @ np.linalg.inv(S1.T @ PiS1)),
+                    rel_err(S2[:, 0], Phi @ T2 / (T2 @ Phi @ T2)),
+                    rel_err(np.hstack([S1, S2]).T @ np.hstack([T1, T2[:, None]]), np.eye(6)),
+                    float(np.linalg.norm(T1.T @ Phi @ T2)) / np.linalg.norm(Phi))
+    record_error("panda_push", "special basis vs numpy", worst, 30)
+    assert worst < 1e-11
+
+
+def test_push_contact_force_12_matches_the_full_solve(push_task):
+    """panda_push's ``unknown_env_contact`` (9), (10), (12) at the tip, with Phi^r, b^r from
+    Pinocchio, a random f^r and the plates' Phi^e = w w^T / m (rank 1) or a random SPSD one:
+    a^r, f^c equal the direct numpy solve of (1)-(4), and a1^r = T1^T a^r, a2^r = T2^T a^r,
+    f2^c = S2^T f^c with the numpy special basis. KKT of cond ~1e4: 1e-10 relative."""
+    task, module = push_task
+    rng = np.random.default_rng(1200)
+    worst = 0.0
+    for k in range(30):
+        S1, T2, Phi_r, b_r = _push_state(task, rng)
+        plate = list(PLATES.values())[k % 2]
+        Phi_e = plate.Phi_e() if k % 3 else random_spsd(rng, int(rng.integers(0, 7)))
+        f_r, b_e, b_c = (10.0 * rng.standard_normal(6) for _ in range(3))
+        out = module["unknown_env_contact"](S1=S1, T2=T2, Phi_r=Phi_r, b_r=b_r, f_r=f_r,
+                                            Phi_e=Phi_e, b_e=b_e, b_c=b_c)
+        a_r, f_c, _ = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+        PiS1 = np.linalg.solve(Phi_r, S1)
+        T1 = PiS1 @ np.linalg.inv(S1.T @ PiS1)
+        S2 = Phi_r @ T2 / (T2 @ Phi_r @ T2)
+        worst = max(worst, rel_err(out["a_r"], a_r), rel_err(out["f_c"], f_c),
+                    rel_err(out["a1_r"], T1.T @ a_r), rel_err(out["a2_r"], [T2 @ a_r]),
+                    rel_err(out["f2_c"], [S2 @ f_c]))
+    record_error("panda_push", "(9), (10), (12) vs full solve", worst, 30)
+    assert worst < 1e-10
 
 
 # --- closed loop: the Panda pushes on a plate it does not model -------------------------------
