@@ -253,3 +253,72 @@ def reciprocal_change(rng: np.random.Generator, kind: str) -> np.ndarray:
     else:
         X = _mixing(rng, 6)
     return X
+
+
+# --- closed loops: the zero-order-hold solution of the PD error dynamics ---------------------
+
+
+def zoh_pd_matrices(k_p: float, k_v: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_cl, B_d) of e'' + k_v e' + k_p e = d sampled with the PD (and d) held over each
+    sample: the double integrator's exact ZOH discretisation, exp([[0, 1, 0], [0, 0, 1],
+    [0, 0, 0]] dt) = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]] (the augmented matrix is
+    nilpotent, so the series ends), gives x+ = A_d x + B_d u with A_d = [[1, dt], [0, 1]],
+    B_d = [dt^2/2, dt]; u = -k_p e - k_v e' + d, so A_cl = A_d - B_d [k_p, k_v]."""
+    A_d = np.array([[1.0, dt], [0.0, 1.0]])
+    B_d = np.array([[dt * dt / 2.0], [dt]])
+    return A_d - B_d @ np.array([[k_p, k_v]]), B_d
+
+
+def zoh_pd_response(e0: np.ndarray, de0: np.ndarray, k_p: float, k_v: float, dt: float,
+                    steps: int, d: np.ndarray | None = None) -> np.ndarray:
+    """e_k (steps x n) of the sampled loop from (e0, e0'), each of the n components through
+    the same scalar dynamics, with an optional forcing d (steps x n) held over each sample."""
+    A_cl, B_d = zoh_pd_matrices(k_p, k_v, dt)
+    x = np.stack([np.asarray(e0, float), np.asarray(de0, float)])
+    out = np.zeros((steps, x.shape[1]))
+    for k in range(steps):
+        out[k] = x[0]
+        x = A_cl @ x + (B_d @ d[k][None] if d is not None else 0.0)
+    return out
+
+
+def zoh_pd_gains(k_p: float, k_v: float, dt: float, horizon: int = 20000) -> tuple[float, float]:
+    """(G_e, G_v) = sum_k |[1 0] A_cl^k e_i|: the l1 gains from a per-sample disturbance of the
+    error (G_e) and of its rate (G_v) to the error; |e_k - e_pred_k| <= G_e sup|dE| + G_v
+    sup|dV| for disturbances dE, dV added each sample (componentwise, and in the 2-norm for
+    vectors whose components share the dynamics). ``horizon`` samples: A_cl's spectral radius
+    at the gains used (1 - sqrt(k_p) dt) makes the remainder negligible."""
+    A_cl, _ = zoh_pd_matrices(k_p, k_v, dt)
+    g = np.zeros(2)
+    power = np.eye(2)
+    for _ in range(horizon):
+        g += np.abs(power[0])
+        power = A_cl @ power
+    return float(g[0]), float(g[1])
+
+
+def held_torque_jerk(plant, log, environment=None, h: float = 1e-6) -> np.ndarray:
+    """d/dt of the frame's acceleration relative to the environment (theta_dot - a_e, LWA)
+    under each sample's held torque, at each logged plant state (q, v, y, y_dot, tau): a
+    central difference (step h s) along the plant's own flow (``plant.solve``, Pinocchio's
+    KKT, with the integrator's stabilisation). Rows: samples, columns: linear, angular."""
+    from hybridgen.runtime.simulation import State
+
+    def relative_acceleration(t: float, x: State, tau: np.ndarray) -> tuple[np.ndarray, object]:
+        dyn = plant.solve(t, x, tau)
+        a_e = environment.a_e(dyn.s_ddot) if environment is not None else 0.0
+        return dyn.frame_acceleration - a_e, dyn
+
+    out = np.zeros((len(log["t"]), 6))
+    for k, t in enumerate(log["t"]):
+        x = State(log["q"][k], log["v"][k], log["y"][k], log["y_dot"][k])
+        tau = log["tau"][k]
+        _, dyn = relative_acceleration(t, x, tau)
+        ends = []
+        for sign in (1.0, -1.0):
+            step = sign * h
+            moved = State(pin.integrate(plant.model, x.q, step * x.v), x.v + step * dyn.q_ddot,
+                          x.y + step * x.y_dot, x.y_dot + step * dyn.s_ddot)
+            ends.append(relative_acceleration(t + step, moved, tau)[0])
+        out[k] = (ends[0] - ends[1]) / (2.0 * h)
+    return out

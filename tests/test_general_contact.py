@@ -23,6 +23,7 @@ from conftest import record_error
 from reference import (
     PANDA_FINGERS,
     PANDA_READY,
+    held_torque_jerk,
     null_space,
     pinocchio_reference,
     random_configuration,
@@ -30,6 +31,8 @@ from reference import (
     random_spd,
     random_spsd,
     rel_err,
+    zoh_pd_gains,
+    zoh_pd_response,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -482,50 +485,259 @@ def rod_runs(tasks, modules):
     }
 
 
+ROD_DT, ROD_KP, ROD_KD = 1e-3, 400.0, 40.0  # rod_scenario's sample time and pose PD
+ROD_W, ROD_AMP, ROD_TURN = 2.0, 0.05, 0.3  # its desired slide (m) and turn (rad) at 2 rad/s
+FORCE_KP, FORCE_KI = 0.2, 5.0  # its Fig. 5 loop gains
+
+
+def _rod_plant(task, log, environment):
+    """A fresh ContactPlant with the scenario's vertices and reference (the logged start)."""
+    from hybridgen.runtime.scenarios.contact import vertices_of
+
+    start = State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0])
+    return ContactPlant(task.robot.model, task.robot.frame, vertices_of(task), start, environment)
+
+
+def _plant_errors(task, log, environment):
+    """Measured on the plant's own state with Pinocchio (not the generated oMf): the pose
+    error e = [p_d - p; phi], phi = log3(E), E = R_d R^T; its rate as the controller forms it,
+    psi = v_d - theta_rel; the log-rate forcing n = phi' - psi_angular = Jlog3(E)(E^T w_d - w)
+    - (w_d - w) (E^T E' = [E^T w_d - w]x, Pinocchio's Jlog3 is log3's right Jacobian); and the
+    constraint term c = Omega_bar_m(B)(T_dot_beta - PD) by which the relative acceleration
+    differs from the PD law a_d + k_v psi + k_p e when (24) holds (a_rel = PD + c), with
+    B = Lambda_0^-1 = J M^-1 J^T, N(q) and T_dot_beta = -N (N^T N)^-1 Ndot^T theta_rel from
+    Pinocchio (Ndot_i = [0; (w x R r_i) x n_i] for faces that translate)."""
+    robot, spec = task.robot, task.contact
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    steps = len(log["t"])
+    e, psi, n_log, c = (np.zeros((steps, 6)) for _ in range(4))
+    for k in range(steps):
+        q, v = log["q"][k], log["v"][k]
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        oMf = data.oMf[fid]
+        R = oMf.rotation
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        v_e = environment.v_e(log["y_dot"][k]) if environment else np.zeros(6)
+        theta = J @ v - v_e
+        w = (J @ v)[3:]
+        E = log["R_d"][k] @ R.T
+        e[k] = np.concatenate([log["p_d"][k] - oMf.translation, pin.log3(E)])
+        psi[k] = log["v_d"][k] - theta
+        w_d = log["v_d"][k][3:]
+        n_log[k, 3:] = pin.Jlog3(E) @ (E.T @ w_d - w) - (w_d - w)
+        arms = [R @ p for p in spec.positions]
+        N = np.column_stack([np.concatenate([nv, np.cross(a, nv)])
+                             for a, nv in zip(arms, spec.normals, strict=True)])
+        N_dot = np.column_stack([np.concatenate([np.zeros(3), np.cross(np.cross(w, a), nv)])
+                                 for a, nv in zip(arms, spec.normals, strict=True)])
+        T_dot_beta = -N @ np.linalg.solve(N.T @ N, N_dot.T @ theta)
+        B = J @ np.linalg.solve(data.M, J.T)
+        pd = log["a_d"][k] + ROD_KD * psi[k] + ROD_KP * e[k]
+        c[k] = B @ N @ np.linalg.solve(N.T @ B @ N, N.T @ (T_dot_beta - pd))
+    return e, psi, n_log, c
+
+
+def _zoh_bound(jerk, feedforward_rate, c, n_log):
+    """Bound on |e_k - e_pred_k| for one 3-vector part (position or orientation) of the pose
+    error, e_pred the ZOH solution of e'' + k_v e' + k_p e = 0 from the measured (e_0, psi_0).
+    Within sample k the true loop is e' = psi + n, psi' = -(k_p e_k + k_v psi_k) - c_k - delta(t),
+    delta(t) = (a_rel(t) - a_rel(t_k)) - (a_d(t) - a_d(t_k)): the plant's acceleration drifts
+    under the held torque at the rate j (``held_torque_jerk`` at the samples, x 1.25 for its
+    change within a sample: j varies on the loop's 1/sqrt(k_p) = 50 ms, i.e. <= 2 % a sample,
+    and O(sqrt(k_p) dt) = 2 % terms), the feed-forward at |a_d'| <= w^3 amplitude. So each sample
+    adds dV <= dt |c| + J dt^2 / 2 to the rate and dE <= dt^2 |c| / 2 + J dt^3 / 6 + 1.25 dt |n|
+    to the error (J = 1.25 j + |a_d'|), and |e_k - e_pred_k| <= G_e sup dE + G_v sup dV
+    (``zoh_pd_gains``: the l1 gains of the sampled loop, 100 and 2.45 at these gains)."""
+    G_e, G_v = zoh_pd_gains(ROD_KP, ROD_KD, ROD_DT)
+    dt = ROD_DT
+    J = 1.25 * float(np.linalg.norm(jerk, axis=1).max()) + feedforward_rate
+    c_max = float(np.linalg.norm(c, axis=1).max())
+    n_max = float(np.linalg.norm(n_log, axis=1).max())
+    dE = dt * dt / 2 * c_max + J * dt ** 3 / 6 + 1.25 * dt * n_max
+    dV = dt * c_max + J * dt * dt / 2
+    return G_e * dE + G_v * dV
+
+
 @pytest.mark.parametrize("label", ["fixed", "moving"])
-def test_rod_closed_loop_is_decoupled_at_every_step(label, rod_runs):
-    log = rod_runs[label]
-    record_error("panda_rod", f"closed loop (24) residual ({label})",
-                 float(log["motion_residual"].max()), len(log["t"]))
-    record_error("panda_rod", f"closed loop (25) residual ({label})",
-                 float(log["force_residual"].max()), len(log["t"]))
-    assert log["motion_residual"].max() < 1e-8
-    assert log["force_residual"].max() < 1e-8
-    late = log["t"] > 0.5
-    assert log["pose_error"][late].max() < 2e-4  # m, after the initial transient
-    assert log["orientation_error"][late].max() < 1e-3  # rad
-    force_error = np.abs(log["alpha"] - log["alpha_d"])[late].max()
-    assert force_error < (0.05 if label == "fixed" else 0.2)  # N, one-sample sensor delay
-    assert log["gap"].max() < 1e-9  # the plant keeps the contacts
+def test_rod_pose_error_follows_the_zoh_solution_of_the_pd(label, rod_runs, tasks):
+    """The rod starts at rest on its path while the path moves (psi_0 = v_d(0): 0.1 m/s,
+    0.6 rad/s): the pose error measured on the plant (Pinocchio kinematics of its q) follows
+    the exact ZOH solution of e'' + 40 e' + 400 e = 0 from the measured (e_0, psi_0), in both
+    parts, within the bound derived in ``_zoh_bound`` from the plant's held-torque jerk, the
+    constraint term and the log's curvature; the decay is the derived one, with the fixture
+    moving as well (the error is relative to it)."""
+    task, log = tasks["panda_rod"], rod_runs[label]
+    environment = MOVING if label == "moving" else None
+    e, psi, n_log, c = _plant_errors(task, log, environment)
+    predicted = zoh_pd_response(e[0], psi[0], ROD_KP, ROD_KD, ROD_DT, len(e))
+    jerk = held_torque_jerk(_rod_plant(task, log, environment), log, environment)
+    for part, cols, amplitude in (("position", slice(0, 3), ROD_AMP),
+                                  ("orientation", slice(3, 6), ROD_TURN)):
+        gap = float(np.linalg.norm(e[:, cols] - predicted[:, cols], axis=1).max())
+        bound = _zoh_bound(jerk[:, cols], ROD_W ** 3 * amplitude, c[:, cols], n_log[:, cols])
+        peak = float(np.linalg.norm(predicted[:, cols], axis=1).max())
+        record_error("panda_rod", f"{label} {part}: |e - e_zoh| / bound", gap / bound, len(e))
+        record_error("panda_rod", f"{label} {part}: |e - e_zoh| / peak", gap / peak, len(e))
+        assert gap <= bound, (part, gap, bound)
+        # the prediction itself: peak |psi_0| / (sqrt(k_p) e) of the critically damped decay
+        assert peak == pytest.approx(np.linalg.norm(psi[0, cols]) / (20.0 * np.e), rel=0.02)
 
 
-def test_reciprocity_power_is_zero_while_contact_holds(rod_runs):
-    """Figs. 6-7: theta^T Omega_f(Lambda_0o) f_meas stays at round-off while theta^T f_meas
-    carries the object's inertial power; with a moving environment the end-effector velocity
-    (not the relative one) gives a non-zero projected power (docs/errata.md)."""
+@pytest.mark.parametrize("label", ["fixed", "moving"])
+def test_rod_closed_loop_identities_hold_at_every_step(label, rod_runs, tasks):
+    """Every sample: (24), (25) on the plant's exact instantaneous dynamics (<= 1e-9 relative;
+    measured <= 1.4e-11: Lambda_0's conditioning); the force loop's own identity on the plant,
+    alpha = alpha_d + k_p (alpha_d - alpha_meas) + k_i z+ (f_c = Omega_f(A) f_c_u = f_c_u,
+    N of full rank; 1e-9 relative); reciprocity, power_projected = sum_i alpha_meas_i n_i . v_i
+    (theta^T N alpha_meas, with N_i^T theta the plant's gap rate of vertex i from Pinocchio;
+    1e-9 of |theta| |N alpha_meas|); the plant keeps its contacts (gaps <= 1e-9 m)."""
+    task, log = tasks["panda_rod"], rod_runs[label]
+    environment = MOVING if label == "moving" else None
+    assert log["motion_residual"].max() <= 1e-9
+    assert log["force_residual"].max() <= 1e-9
+    alpha, alpha_d, alpha_meas = log["alpha"], log["alpha_d"], log["alpha_meas"]
+    law = alpha_d + FORCE_KP * (alpha_d - alpha_meas) + FORCE_KI * log["z"]
+    force_identity = float((np.linalg.norm(alpha - law, axis=1)
+                            / np.linalg.norm(law, axis=1)).max())
+    rates, scales = _gap_rates(task, log, environment)
+    reciprocity = float((np.abs(log["power_projected"] - np.einsum("ki,ki->k", rates, alpha_meas))
+                         / np.maximum(scales, 1e-300)).max())
+    drift = float(np.abs(rates).max())
+    for name, value in (("(24)", log["motion_residual"].max()),
+                        ("(25)", log["force_residual"].max()),
+                        ("force loop identity", force_identity),
+                        ("reciprocity identity", reciprocity),
+                        ("max gap rate n_i . v_i (m/s)", drift)):
+        record_error("panda_rod", f"closed loop {name} ({label})", float(value), len(log["t"]))
+    assert force_identity <= 1e-9 and reciprocity <= 1e-9
+    assert log["gap"].max() < 1e-9
+
+
+def _gap_rates(task, log, environment):
+    """Per sample, each vertex's gap rate on the plant, N_i^T theta_rel = n_i . (v + w x R r_i)
+    (Pinocchio's frame velocity of the plant's q, v), and |theta_rel| |N alpha_meas|."""
+    model, data, fid = task.robot.model, task.robot.model.createData(), task.robot.frame_id
+    pairs = list(zip(task.contact.positions, task.contact.normals, strict=True))
+    rates, scales = np.zeros((len(log["t"]), len(pairs))), np.zeros(len(log["t"]))
+    for k in range(len(log["t"])):
+        pin.forwardKinematics(model, data, log["q"][k], log["v"][k])
+        pin.updateFramePlacements(model, data)
+        R = data.oMf[fid].rotation
+        v_e = environment.v_e(log["y_dot"][k]) if environment else np.zeros(6)
+        theta = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector - v_e
+        rates[k] = [n @ (theta[:3] + np.cross(theta[3:], R @ p)) for p, n in pairs]
+        N = np.column_stack([np.concatenate([n, np.cross(R @ p, n)]) for p, n in pairs])
+        scales[k] = np.linalg.norm(theta) * np.linalg.norm(N @ log["alpha_meas"][k])
+    return rates, scales
+
+
+def _force_loop_prediction(alpha_d):
+    """The Fig. 5 loop closed on an ideal one-sample-late sensor (alpha_meas_k = alpha_{k-1},
+    alpha_meas_0 = alpha_d_0, z_0 = 0): alpha_k = alpha_d + k_p e + k_i z+, e = alpha_d -
+    alpha_meas, z+ = z + dt e, as the controller applies it with f_c = Omega_f(A) f_c_u."""
+    alpha = np.zeros_like(alpha_d)
+    z = np.zeros(alpha_d.shape[1])
+    meas = alpha_d[0]
+    for k in range(len(alpha_d)):
+        err = alpha_d[k] - meas
+        z = z + ROD_DT * err
+        alpha[k] = alpha_d[k] + FORCE_KP * err + FORCE_KI * z
+        meas = alpha[k]
+    return alpha
+
+
+def _force_loop_gain(steps=5000):
+    """l1 gain from a per-sample sensor deviation delta_k (alpha_meas_k = alpha_{k-1} +
+    delta_k) to alpha_k: the impulse response of the linear loop above."""
+    gain, z, prev, delta = 0.0, 0.0, 0.0, 1.0
+    for _ in range(steps):
+        meas = prev + delta
+        z -= ROD_DT * meas
+        prev = -FORCE_KP * meas + FORCE_KI * z
+        gain += abs(prev)
+        delta = 0.0
+    return gain
+
+
+@pytest.mark.parametrize("label", ["fixed", "moving"])
+def test_rod_contact_forces_follow_the_force_loop_prediction(label, rod_runs, tasks):
+    """The plant's contact forces alpha equal the prediction of the Fig. 5 loop on a
+    one-sample-late sensor, within G delta: delta_k = the plant sensor's deviation from the
+    last force, alpha_meas_k - alpha_{k-1}, with alpha_meas_k = (N^T L^-1 N)^-1 N^T L^-1 f_meas_k
+    from the plant's reading f_meas = f_c + Lambda_0o thetadot (numpy, N(q_k) and
+    L = Lambda_0o(R_k) from Pinocchio: the object's inertia term and N's change over a sample),
+    G its l1 gain through the loop (``_force_loop_gain``, ~1.4)."""
+    task, log = tasks["panda_rod"], rod_runs[label]
+    from hybridgen.runtime.simulation import object_inertia
+
+    payload = task.robot.payload.spatial_inertia()
+    model, data, fid = task.robot.model, task.robot.model.createData(), task.robot.frame_id
+    alpha = log["alpha"]
+    delta = 0.0
+    for k in range(1, len(log["t"])):
+        pin.framesForwardKinematics(model, data, log["q"][k])
+        R = data.oMf[fid].rotation
+        N = np.column_stack([np.concatenate([n, np.cross(R @ p, n)])
+                             for p, n in zip(task.contact.positions, task.contact.normals,
+                                             strict=True)])
+        LiN = np.linalg.solve(object_inertia(payload, R), N)
+        meas = np.linalg.solve(N.T @ LiN, LiN.T @ log["f_meas"][k])
+        delta = max(delta, float(np.linalg.norm(meas - alpha[k - 1])))
+    predicted = _force_loop_prediction(log["alpha_d"])
+    gap = float(np.linalg.norm(alpha - predicted, axis=1).max())
+    bound = _force_loop_gain() * delta
+    record_error("panda_rod", f"{label} forces: |alpha - alpha_pred| / bound", gap / bound,
+                 len(alpha))
+    assert gap <= bound, (gap, bound)
+
+
+def test_reciprocity_power_is_zero_while_contact_holds(rod_runs, tasks):
+    """Figs. 6-7: theta^T Omega_f(Lambda_0o) f_meas = sum_i alpha_meas_i N_i^T theta (the
+    identity above) is nothing but the plant's constraint drift: at most max |N_i^T theta| (the
+    gap rates under Baumgarte stabilisation, measured on the plant: <= 1e-9 m/s) times
+    |alpha_meas|_1, while theta^T f_meas carries the object's inertial power (> 1e-3 W); with a
+    moving environment the end-effector velocity (not the relative one) gives a non-zero
+    projected power (docs/errata.md)."""
     for label, log in rod_runs.items():
-        raw = np.abs(log["power"]).max()
-        projected = np.abs(log["power_projected"]).max()
-        assert projected < 1e-6 * max(raw, 1.0), label
-        assert raw > 1e-3
+        rates, _ = _gap_rates(tasks["panda_rod"], log, MOVING if label == "moving" else None)
+        drift_power = np.abs(rates).max(axis=1) * np.abs(log["alpha_meas"]).sum(axis=1)
+        assert (np.abs(log["power_projected"]) <= drift_power * (1 + 1e-9) + 1e-15).all(), label
+        assert np.abs(log["power"]).max() > 1e-3
     moving = rod_runs["moving"]
     assert np.abs(moving["power_end_effector"]).max() > 1e3 * np.abs(
         moving["power_projected"]).max()
 
 
-def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules):
-    """The second face is withdrawn at 1 s: the projected power leaves round-off within a few
-    samples, the monitor trips and the force commands are dropped; the arm stays bounded."""
-    log = rod_scenario(modules["panda_rod"], tasks["panda_rod"], duration=1.5,
-                       release_time=1.0)
+def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules, rod_runs):
+    """The second face is withdrawn at 1 s. Before, the run is the fixed-face run (identical
+    plant states and torques: every prediction above holds); the projected power leaves the
+    constraint drift within a few samples, the monitor trips and the force commands are
+    dropped. Predicted after the trip: with f_c_cmd = 0 the controller commands
+    thetadot' + T_dot_beta, which satisfies the remaining face's constraint exactly
+    (N^T T_dot_beta = -Ndot^T theta), so the plant's force on face 1 is zero up to its KKT
+    solve's rounding (bound 1e-10 of the 13 N forces: eps cond(K) for cond(K) up to 4e5); the
+    rod keeps moving along n_2, where the face was (N_2^T theta > 0 at every sample)."""
+    task = tasks["panda_rod"]
+    log = rod_scenario(modules["panda_rod"], task, duration=1.5, release_time=1.0)
+    fixed = rod_runs["fixed"]
     t, power = log["t"], np.abs(log["power_projected"])
     before = t < 1.0
+    assert np.array_equal(log["q"][before], fixed["q"][before])
+    assert np.array_equal(log["tau"][before], fixed["tau"][before])
     assert power[before].max() < 1e-6 and not log["contact_lost"][before].any()
-    trip = t[np.argmax(log["contact_lost"])]
-    assert 1.0 <= trip < 1.02  # the RK4 step ending at 1 s already sees the face gone
+    k_trip = int(np.argmax(log["contact_lost"]))
+    assert 1.0 <= t[k_trip] < 1.02  # the RK4 step ending at 1 s already sees the face gone
     assert power[(t >= 1.0) & (t < 1.02)].max() > 1e-3
+    after = slice(k_trip + 1, None)
+    face1 = float(np.abs(log["alpha"][after, 0]).max())
+    record_error("panda_rod", "after the break: |alpha_1| (N)", face1, len(t) - k_trip - 1)
+    assert face1 <= 1e-10 * float(np.abs(log["alpha_d"]).max())
+    assert (log["alpha"][after, 1] == 0.0).all()
+    rates, _ = _gap_rates(task, log, None)
+    leaving = rates[after, 1]
+    assert leaving.min() > 0.0  # along n_2, into the space the face left
     assert np.abs(log["separation"][t > 1.1]).max() > 1e-4  # the rod left the second face
-    assert log["pose_error"].max() < 0.05
 
 
 def test_rod_decoupling_fails_without_filtering(tasks, modules):

@@ -31,6 +31,13 @@ from ..simulation import (
 from .common import Log, pose_error, reference_configuration, relative
 
 
+def _plant_record(x: State, tau: np.ndarray) -> dict[str, np.ndarray]:
+    """The plant's own state at the sample and the torque held over it, for tests that measure
+    on the plant (Pinocchio kinematics of q) instead of on the controller's model."""
+    return {"q": x.q.copy(), "v": x.v.copy(), "y": x.y.copy(), "y_dot": x.y_dot.copy(),
+            "tau": np.array(tau, dtype=float)}
+
+
 def vertices_of(task: Task, release_times: dict[int, float] | None = None) -> list[Vertex]:
     """The task's face-vertex contacts (``[contact] vertices``) as plant vertices; vertex i is
     released at ``release_times[i]`` (s, default never)."""
@@ -83,7 +90,9 @@ def rod_scenario(
     ``controller_module`` (e.g. derived without the rod) gives the controller a wrong Lambda.
     Logged: pose error, plant contact forces alpha vs alpha_d and alpha_meas, the residuals
     |thetadot' - Omega_m(B) thetadot'_u| / |.| and |f_c - Omega_f(A) f_c_u| / |.| at every
-    sample (exact instantaneous plant dynamics), the powers of Figs. 6-7, and the gaps.
+    sample (exact instantaneous plant dynamics), the powers of Figs. 6-7, the gaps, the plant's
+    state (q, v, y, y_dot) and held torque, the desired pose, velocity and acceleration
+    (p_d, R_d, v_d, a_d), the sensor reading f_meas and the force loop's z after the update.
     """
     ctrl = controller_module or module
     vertices = vertices_of(task, {1: release_time})
@@ -169,7 +178,8 @@ def rod_scenario(
                 power_end_effector=float((c["theta"] + v_e) @ (c["N"] @ fl["alpha_meas"])),
                 gap=np.abs(plant.gaps(t, x)).max() if plant.active(t) else 0.0,
                 separation=plant.separation(x, 1), s=x.y[0] if x.y.size else 0.0,
-                contact_lost=tripped)
+                contact_lost=tripped, **_plant_record(x, tau), p_d=p_d, R_d=R_d, v_d=v_d,
+                a_d=a_d, f_meas=f_meas, z=z)
         return tau
 
     simulate(plant, controller, state0, dt, duration)
@@ -193,7 +203,8 @@ def push_scenario(
     plate. u_m commands the tangential acceleration a1^r (PD on the pose, in S1 coordinates),
     u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus
     integral action on the measured contact force). Logged: tangential tracking error, contact
-    force, plate motion and the residuals of (14) and (15)."""
+    force, plate motion, the residuals of (14) and (15), the plant's state (q, v, y, y_dot) and
+    held torque, the desired pose, velocity and acceleration and the force integral."""
     vertices = vertices_of(task)
     contact = task.contact
     assert contact is not None and contact.normals is not None
@@ -242,7 +253,8 @@ def push_scenario(
                 motion_channel_error=np.linalg.norm(out["T1"].T @ e),
                 orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
                 motion_residual=relative(a1, u_m),
-                force_residual=relative(combined, u_f))
+                force_residual=relative(combined, u_f), **_plant_record(x, out["tau"]),
+                p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d, integral=integral)
         return out["tau"]
 
     simulate(plant, controller, state0, dt, duration)
