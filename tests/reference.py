@@ -270,15 +270,22 @@ def zoh_pd_matrices(k_p: float, k_v: float, dt: float) -> tuple[np.ndarray, np.n
 
 
 def zoh_pd_response(e0: np.ndarray, de0: np.ndarray, k_p: float, k_v: float, dt: float,
-                    steps: int, d: np.ndarray | None = None) -> np.ndarray:
+                    steps: int, d: np.ndarray | None = None,
+                    d_rate: np.ndarray | None = None) -> np.ndarray:
     """e_k (steps x n) of the sampled loop from (e0, e0'), each of the n components through
-    the same scalar dynamics, with an optional forcing d (steps x n) held over each sample."""
+    the same scalar dynamics, with optional forcings (steps x n) held over each sample: d on
+    the rate's equation (an acceleration, through B_d) and d_rate on the error's (e' = rate +
+    d_rate, adding dt d_rate to e each sample)."""
     A_cl, B_d = zoh_pd_matrices(k_p, k_v, dt)
     x = np.stack([np.asarray(e0, float), np.asarray(de0, float)])
     out = np.zeros((steps, x.shape[1]))
     for k in range(steps):
         out[k] = x[0]
-        x = A_cl @ x + (B_d @ d[k][None] if d is not None else 0.0)
+        x = A_cl @ x
+        if d is not None:
+            x = x + B_d @ d[k][None]
+        if d_rate is not None:
+            x[0] = x[0] + dt * d_rate[k]
     return out
 
 

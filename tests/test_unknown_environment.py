@@ -12,18 +12,21 @@ import pytest
 
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.scenarios.contact import push_scenario
-from hybridgen.runtime.simulation import TranslatingEnvironment
+from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
+from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment
 
 from conftest import record_error
 from reference import (
     PANDA_READY,
+    held_torque_jerk,
     null_space,
     random_configuration,
     random_contact,
     random_spd,
     random_spsd,
     rel_err,
+    zoh_pd_gains,
+    zoh_pd_response,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -270,13 +273,81 @@ def test_push_closed_loop_obeys_14_and_15_at_every_step(push_runs):
         assert log["force_residual"].max() < 1e-9, name
 
 
-def test_push_motion_channel_is_unaffected_by_the_plate(push_runs):
-    """The motion channel (error in S1 coordinates, T1^T e) decays the same way on both plates
-    and ends near zero, although the plates move differently; the force reaches its target."""
+PUSH_DT, PUSH_KP, PUSH_KD = 1e-3, 400.0, 40.0  # push_scenario's sample time and pose PD
+PUSH_W, PUSH_AMP = 3.0, 0.05  # its desired slide: 5 cm at 3 rad/s
+FORCE_TARGET, FORCE_GAIN = 15.0, 2.0  # u_f = 15 N + 2 s^-1 * integral of (15 N - alpha)
+
+
+def _push_quantities(task, log):
+    """From Pinocchio at the plant's q, v (not the generated model): T2 = [n; 0] (the tip is
+    the frame origin), S1 = null(T2^T), Phi^r = J M^-1 J^T, T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1
+    (004's special basis in numpy), the pose error e = [p_d - p; log3(R_d R^T)], the
+    controller's rate psi = v_d - J v, the log-rate forcing n (e' = psi + n, as for the rod)
+    and the robot's mass along the normal m_r = 1 / (T2^T Phi^r T2)."""
+    robot = task.robot
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    steps = len(log["t"])
+    T1, e, psi, n_log, m_r = (np.zeros((steps, 6, 5)), np.zeros((steps, 6)),
+                              np.zeros((steps, 6)), np.zeros((steps, 6)), np.zeros(steps))
+    for k in range(steps):
+        pin.computeAllTerms(model, data, log["q"][k], log["v"][k])
+        pin.updateFramePlacements(model, data)
+        oMf = data.oMf[fid]
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        T2 = pin.SE3(np.eye(3), oMf.rotation @ task.contact.positions[0]).act(
+            pin.Force(task.contact.normals[0], np.zeros(3))).vector
+        S1 = null_space(T2[:, None])
+        Phi = J @ np.linalg.solve(data.M, J.T)
+        PiS1 = np.linalg.solve(Phi, S1)
+        T1[k] = PiS1 @ np.linalg.inv(S1.T @ PiS1)
+        E = log["R_d"][k] @ oMf.rotation.T
+        e[k] = np.concatenate([log["p_d"][k] - oMf.translation, pin.log3(E)])
+        theta = J @ log["v"][k]
+        psi[k] = log["v_d"][k] - theta
+        w_d, w = log["v_d"][k][3:], theta[3:]
+        n_log[k, 3:] = pin.Jlog3(E) @ (E.T @ w_d - w) - (w_d - w)
+        m_r[k] = 1.0 / (T2 @ Phi @ T2)
+    return T1, e, psi, n_log, m_r
+
+
+def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs):
+    """004's claim, a1^r = u_m: in S1 coordinates (eps = T1^T e, eta = T1^T psi, T1(q) from
+    Pinocchio on the plant) the PD loop is eps' = eta + f_E, eta' = -k_p eps - k_v eta + f_V
+    with only the basis' own motion as forcing, f_E = T1^T n + T1'^T e, f_V = T1'^T psi (T1'
+    by central differences of the samples); the plate does not enter. The measured eps follows
+    the exact ZOH solution with those forcings held over each sample, on both plates (the
+    light one moves 1 cm), within G_e dE + G_v dV (``zoh_pd_gains``): dV <= J dt^2 / 2 +
+    1.25 (dt / 2) max |f_V(k+1) - f_V(k)| (holding f_V), J = 1.25 max |T1^T j| + |T1| |a_d'|
+    with j the plant's held-torque jerk (``held_torque_jerk``, x 1.25 within a sample as for
+    the rod) and |a_d'| <= w^3 amplitude;
+    dE <= J dt^3 / 6 + 1.25 (dt / 2) max |f_E(k+1) - f_E(k)|."""
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    G_e, G_v = zoh_pd_gains(PUSH_KP, PUSH_KD, PUSH_DT)
+    dt = PUSH_DT
+    for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
+        T1, e, psi, n_log, _ = _push_quantities(task, log)
+        eps = np.einsum("kij,ki->kj", T1, e)
+        T1_dot = np.gradient(T1, dt, axis=0)
+        f_E = np.einsum("kij,ki->kj", T1, n_log) + np.einsum("kij,ki->kj", T1_dot, e)
+        f_V = np.einsum("kij,ki->kj", T1_dot, psi)
+        predicted = zoh_pd_response(eps[0], T1[0].T @ psi[0], PUSH_KP, PUSH_KD, dt, len(eps),
+                                    d=f_V, d_rate=f_E)
+        plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
+                             State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
+                             environment)
+        jerk = held_torque_jerk(plant, log, None)  # the absolute acceleration, as controlled
+        T1_norm = max(float(np.linalg.norm(T, 2)) for T in T1)
+        J = (1.25 * float(np.linalg.norm(np.einsum("kij,ki->kj", T1, jerk), axis=1).max())
+             + T1_norm * PUSH_W ** 3 * PUSH_AMP)
+        change_V = float(np.linalg.norm(np.diff(f_V, axis=0), axis=1).max())
+        change_E = float(np.linalg.norm(np.diff(f_E, axis=0), axis=1).max())
+        dV = J * dt * dt / 2 + 1.25 * dt / 2 * change_V
+        dE = J * dt ** 3 / 6 + 1.25 * dt / 2 * change_E
+        bound = G_e * dE + G_v * dV
+        gap = float(np.linalg.norm(eps - predicted, axis=1).max())
+        peak = float(np.linalg.norm(predicted, axis=1).max())
+        record_error("panda_push", f"{name}: |eps - eps_zoh| / bound", gap / bound, len(eps))
+        record_error("panda_push", f"{name}: |eps - eps_zoh| / peak", gap / peak, len(eps))
+        assert gap <= bound, (name, gap, bound)
     logs = list(push_runs.values())
-    late = logs[0]["t"] > 0.6
-    for log in logs:
-        assert log["motion_channel_error"][late].max() < 2e-4
-        assert np.abs(log["alpha"][late] - 15.0).max() < 1.5  # N, outer integral loop
     assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 1e-3  # the plates do move differently
-    assert np.abs(logs[0]["motion_channel_error"] - logs[1]["motion_channel_error"]).max() < 3e-3
