@@ -351,3 +351,94 @@ def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs):
         assert gap <= bound, (name, gap, bound)
     logs = list(push_runs.values())
     assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 1e-3  # the plates do move differently
+
+
+def _plate_prediction(environment, m_r, steps, target=FORCE_TARGET, force=True, s0=0.0,
+                      sd0=0.0):
+    """(alpha_k, s_k) predicted by (15) on the plate: f2^c + (Phi22^r)^-1 a2^r = u_f with
+    f2^c = alpha and a2^r = s'' (the tip rides the plate, n = d), so the plate and the robot's
+    mass m_r along the normal move as (m + m_r) s'' + c s' + k s = u_f + F(t) and
+    alpha = u_f - m_r s'': u_f = target + 2 I held over each sample, I += dt (target -
+    alpha_{k-1}) from the second sample on (the scenario's integral), m_r from the plant's q_k;
+    each sample integrated by RK4 in 20 substeps (error ~ (dt/20)^4 w^5, w <= 70 rad/s: 1e-14).
+    ``force=False``, ``target=0`` give the linear part (for the gains)."""
+    m, c, k_s = environment.mass, environment.damping, environment.stiffness
+    s, sd, integral, previous = s0, sd0, 0.0, None
+    alpha, position = np.zeros(steps), np.zeros(steps)
+    h = PUSH_DT / 20
+    for k in range(steps):
+        t = k * PUSH_DT
+        if previous is not None:
+            integral += PUSH_DT * (target - previous)
+        u_f, mass = target + FORCE_GAIN * integral, m + m_r[k]
+
+        def rate(tt, x, u_f=u_f, mass=mass):
+            external = environment.force(tt) if force else 0.0
+            return np.array([x[1], (u_f + external - c * x[1] - k_s * x[0]) / mass])
+
+        x = np.array([s, sd])
+        alpha[k] = u_f - m_r[k] * rate(t, x)[1]
+        position[k] = s
+        previous = alpha[k]
+        for i in range(20):
+            ti = t + i * h
+            k1 = rate(ti, x)
+            k2 = rate(ti + h / 2, x + h / 2 * k1)
+            k3 = rate(ti + h / 2, x + h / 2 * k2)
+            k4 = rate(ti + h, x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s, sd = x
+    return alpha, position
+
+
+def _force_drift_rate(plant, log, m_r, h=1e-6):
+    """rho' at each sample: d/dt (alpha + m_r(q_k) s'') along the plant's flow under the held
+    torque (Pinocchio's KKT, as integrated); rho = 0 at the sample by (15)."""
+    out = np.zeros(len(log["t"]))
+    for k, t in enumerate(log["t"]):
+        x = State(log["q"][k], log["v"][k], log["y"][k], log["y_dot"][k])
+        tau = log["tau"][k]
+        dyn = plant.solve(t, x, tau)
+        ends = []
+        for step in (h, -h):
+            moved = State(pin.integrate(plant.model, x.q, step * x.v), x.v + step * dyn.q_ddot,
+                          x.y + step * x.y_dot, x.y_dot + step * dyn.s_ddot)
+            d = plant.solve(t + step, moved, tau)
+            ends.append(d.alpha[0] + m_r[k] * d.s_ddot[0])
+        out[k] = (ends[0] - ends[1]) / (2 * h)
+    return out
+
+
+def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs):
+    """The contact force and the plate's motion the environment-independent law (15)
+    predicts, with the plate's own dynamics (``_plate_prediction``), against the plant: alpha
+    and s agree within the effect of (15)'s drift inside a sample. Under the held torque
+    alpha + m_r s'' - u_f = rho(t), rho(t_k) = 0, |rho| <= 1.25 max rho' (t - t_k) (rho' from
+    the plant, ``_force_drift_rate``; x 1.25 for its change within a sample), which enters the
+    plate as a force: each sample adds |ds'| <= R dt^2 / (2 M), |ds| <= R dt^3 / (6 M)
+    (M = m + min m_r) and alpha_k deviates by <= G_v |ds'| + G_s |ds| (the l1 gains of the
+    predicted loop from the plate's rate and position, by its linear impulse response). The
+    force settles on the target only through the outer integral; on the light plate it
+    swings from 4.5 N to 20 N and is predicted to the bound."""
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
+        *_, m_r = _push_quantities(task, log)
+        steps = len(log["t"])
+        alpha_pred, s_pred = _plate_prediction(environment, m_r, steps)
+        G_v = float(np.abs(_plate_prediction(environment, m_r, steps, 0.0, False, sd0=1.0)[0])
+                    .sum())
+        G_s = float(np.abs(_plate_prediction(environment, m_r, steps, 0.0, False, s0=1.0)[0])
+                    .sum())
+        plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
+                             State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
+                             environment)
+        R = 1.25 * float(np.abs(_force_drift_rate(plant, log, m_r)).max())
+        M = environment.mass + float(m_r.min())
+        bound_alpha = G_v * R * PUSH_DT ** 2 / (2 * M) + G_s * R * PUSH_DT ** 3 / (6 * M)
+        gap_alpha = float(np.abs(log["alpha"] - alpha_pred).max())
+        gap_s = float(np.abs(log["s"] - s_pred).max())
+        record_error("panda_push", f"{name}: |alpha - alpha_pred| / bound", gap_alpha / bound_alpha,
+                     steps)
+        record_error("panda_push", f"{name}: |s - s_pred| / max |s|",
+                     gap_s / float(np.abs(log["s"]).max()), steps)
+        assert gap_alpha <= bound_alpha, (name, gap_alpha, bound_alpha)
