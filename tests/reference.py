@@ -304,28 +304,32 @@ def zoh_pd_gains(k_p: float, k_v: float, dt: float, horizon: int = 20000) -> tup
     return float(g[0]), float(g[1])
 
 
-def held_torque_jerk(plant, log, environment=None, h: float = 1e-6) -> np.ndarray:
-    """d/dt of the frame's acceleration relative to the environment (theta_dot - a_e, LWA)
-    under each sample's held torque, at each logged plant state (q, v, y, y_dot, tau): a
-    central difference (step h s) along the plant's own flow (``plant.solve``, Pinocchio's
-    KKT, with the integrator's stabilisation). Rows: samples, columns: linear, angular."""
+def held_torque_rates(plant, log, observe, h: float = 1e-6) -> np.ndarray:
+    """d/dt observe(k, dyn) under each sample's held torque, at each logged plant state (q, v,
+    y, y_dot, tau): a forward difference (step h s; truncation ~h |d^2/dt^2| and rounding
+    ~1e-16 |observe| / h, both < 1e-3 of the rates here) along the plant's own flow
+    (``plant.solve``, Pinocchio's KKT, with the integrator's stabilisation)."""
     from hybridgen.runtime.simulation import State
 
-    def relative_acceleration(t: float, x: State, tau: np.ndarray) -> tuple[np.ndarray, object]:
-        dyn = plant.solve(t, x, tau)
-        a_e = environment.a_e(dyn.s_ddot) if environment is not None else 0.0
-        return dyn.frame_acceleration - a_e, dyn
-
-    out = np.zeros((len(log["t"]), 6))
+    rows = []
     for k, t in enumerate(log["t"]):
         x = State(log["q"][k], log["v"][k], log["y"][k], log["y_dot"][k])
         tau = log["tau"][k]
-        _, dyn = relative_acceleration(t, x, tau)
-        ends = []
-        for sign in (1.0, -1.0):
-            step = sign * h
-            moved = State(pin.integrate(plant.model, x.q, step * x.v), x.v + step * dyn.q_ddot,
-                          x.y + step * x.y_dot, x.y_dot + step * dyn.s_ddot)
-            ends.append(relative_acceleration(t + step, moved, tau)[0])
-        out[k] = (ends[0] - ends[1]) / (2.0 * h)
-    return out
+        dyn = plant.solve(t, x, tau)
+        moved = State(pin.integrate(plant.model, x.q, h * x.v), x.v + h * dyn.q_ddot,
+                      x.y + h * x.y_dot, x.y_dot + h * dyn.s_ddot)
+        later = plant.solve(t + h, moved, tau)
+        rows.append((np.asarray(observe(k, later)) - np.asarray(observe(k, dyn))) / h)
+    return np.array(rows)
+
+
+def held_torque_jerk(plant, log, environment=None) -> np.ndarray:
+    """d/dt of the frame's acceleration relative to the environment (theta_dot - a_e, LWA:
+    rows samples, columns linear, angular) under each sample's held torque
+    (``held_torque_rates``)."""
+
+    def relative_acceleration(k: int, dyn) -> np.ndarray:
+        a_e = environment.a_e(dyn.s_ddot) if environment is not None else 0.0
+        return dyn.frame_acceleration - a_e
+
+    return held_torque_rates(plant, log, relative_acceleration)

@@ -585,22 +585,21 @@ def test_rod_pose_error_follows_the_zoh_solution_of_the_pd(label, rod_runs, task
 
 
 @pytest.mark.parametrize("label", ["fixed", "moving"])
-def test_rod_closed_loop_identities_hold_at_every_step(label, rod_runs, tasks):
+def test_rod_closed_loop_identities_hold_at_every_step(label, rod_runs, rod_gap_rates):
     """Every sample: (24), (25) on the plant's exact instantaneous dynamics (<= 1e-9 relative;
     measured <= 1.4e-11: Lambda_0's conditioning); the force loop's own identity on the plant,
     alpha = alpha_d + k_p (alpha_d - alpha_meas) + k_i z+ (f_c = Omega_f(A) f_c_u = f_c_u,
     N of full rank; 1e-9 relative); reciprocity, power_projected = sum_i alpha_meas_i n_i . v_i
     (theta^T N alpha_meas, with N_i^T theta the plant's gap rate of vertex i from Pinocchio;
     1e-9 of |theta| |N alpha_meas|); the plant keeps its contacts (gaps <= 1e-9 m)."""
-    task, log = tasks["panda_rod"], rod_runs[label]
-    environment = MOVING if label == "moving" else None
+    log = rod_runs[label]
     assert log["motion_residual"].max() <= 1e-9
     assert log["force_residual"].max() <= 1e-9
     alpha, alpha_d, alpha_meas = log["alpha"], log["alpha_d"], log["alpha_meas"]
     law = alpha_d + FORCE_KP * (alpha_d - alpha_meas) + FORCE_KI * log["z"]
     force_identity = float((np.linalg.norm(alpha - law, axis=1)
                             / np.linalg.norm(law, axis=1)).max())
-    rates, scales = _gap_rates(task, log, environment)
+    rates, scales = rod_gap_rates[label]
     reciprocity = float((np.abs(log["power_projected"] - np.einsum("ki,ki->k", rates, alpha_meas))
                          / np.maximum(scales, 1e-300)).max())
     drift = float(np.abs(rates).max())
@@ -630,6 +629,12 @@ def _gap_rates(task, log, environment):
         N = np.column_stack([np.concatenate([n, np.cross(R @ p, n)]) for p, n in pairs])
         scales[k] = np.linalg.norm(theta) * np.linalg.norm(N @ log["alpha_meas"][k])
     return rates, scales
+
+
+@pytest.fixture(scope="module")
+def rod_gap_rates(rod_runs, tasks):
+    return {label: _gap_rates(tasks["panda_rod"], log, MOVING if label == "moving" else None)
+            for label, log in rod_runs.items()}
 
 
 def _force_loop_prediction(alpha_d):
@@ -692,7 +697,7 @@ def test_rod_contact_forces_follow_the_force_loop_prediction(label, rod_runs, ta
     assert gap <= bound, (gap, bound)
 
 
-def test_reciprocity_power_is_zero_while_contact_holds(rod_runs, tasks):
+def test_reciprocity_power_is_zero_while_contact_holds(rod_runs, rod_gap_rates):
     """Figs. 6-7: theta^T Omega_f(Lambda_0o) f_meas = sum_i alpha_meas_i N_i^T theta (the
     identity above) is nothing but the plant's constraint drift: at most max |N_i^T theta| (the
     gap rates under Baumgarte stabilisation, measured on the plant: <= 1e-9 m/s) times
@@ -700,7 +705,7 @@ def test_reciprocity_power_is_zero_while_contact_holds(rod_runs, tasks):
     moving environment the end-effector velocity (not the relative one) gives a non-zero
     projected power (docs/errata.md)."""
     for label, log in rod_runs.items():
-        rates, _ = _gap_rates(tasks["panda_rod"], log, MOVING if label == "moving" else None)
+        rates, _ = rod_gap_rates[label]
         drift_power = np.abs(rates).max(axis=1) * np.abs(log["alpha_meas"]).sum(axis=1)
         assert (np.abs(log["power_projected"]) <= drift_power * (1 + 1e-9) + 1e-15).all(), label
         assert np.abs(log["power"]).max() > 1e-3

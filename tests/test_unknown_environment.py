@@ -19,6 +19,7 @@ from conftest import record_error
 from reference import (
     PANDA_READY,
     held_torque_jerk,
+    held_torque_rates,
     null_space,
     random_configuration,
     random_contact,
@@ -310,7 +311,14 @@ def _push_quantities(task, log):
     return T1, e, psi, n_log, m_r
 
 
-def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs):
+@pytest.fixture(scope="module")
+def push_quantities(push_runs):
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    return {name: _push_quantities(task, log) for name, log in push_runs.items()}
+
+
+def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs,
+                                                                     push_quantities):
     """004's claim, a1^r = u_m: in S1 coordinates (eps = T1^T e, eta = T1^T psi, T1(q) from
     Pinocchio on the plant) the PD loop is eps' = eta + f_E, eta' = -k_p eps - k_v eta + f_V
     with only the basis' own motion as forcing, f_E = T1^T n + T1'^T e, f_V = T1'^T psi (T1'
@@ -325,7 +333,7 @@ def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs):
     G_e, G_v = zoh_pd_gains(PUSH_KP, PUSH_KD, PUSH_DT)
     dt = PUSH_DT
     for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
-        T1, e, psi, n_log, _ = _push_quantities(task, log)
+        T1, e, psi, n_log, _ = push_quantities[name]
         eps = np.einsum("kij,ki->kj", T1, e)
         T1_dot = np.gradient(T1, dt, axis=0)
         f_E = np.einsum("kij,ki->kj", T1, n_log) + np.einsum("kij,ki->kj", T1_dot, e)
@@ -391,30 +399,12 @@ def _plate_prediction(environment, m_r, steps, target=FORCE_TARGET, force=True, 
     return alpha, position
 
 
-def _force_drift_rate(plant, log, m_r, h=1e-6):
-    """rho' at each sample: d/dt (alpha + m_r(q_k) s'') along the plant's flow under the held
-    torque (Pinocchio's KKT, as integrated); rho = 0 at the sample by (15)."""
-    out = np.zeros(len(log["t"]))
-    for k, t in enumerate(log["t"]):
-        x = State(log["q"][k], log["v"][k], log["y"][k], log["y_dot"][k])
-        tau = log["tau"][k]
-        dyn = plant.solve(t, x, tau)
-        ends = []
-        for step in (h, -h):
-            moved = State(pin.integrate(plant.model, x.q, step * x.v), x.v + step * dyn.q_ddot,
-                          x.y + step * x.y_dot, x.y_dot + step * dyn.s_ddot)
-            d = plant.solve(t + step, moved, tau)
-            ends.append(d.alpha[0] + m_r[k] * d.s_ddot[0])
-        out[k] = (ends[0] - ends[1]) / (2 * h)
-    return out
-
-
-def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs):
+def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs, push_quantities):
     """The contact force and the plate's motion the environment-independent law (15)
     predicts, with the plate's own dynamics (``_plate_prediction``), against the plant: alpha
     and s agree within the effect of (15)'s drift inside a sample. Under the held torque
     alpha + m_r s'' - u_f = rho(t), rho(t_k) = 0, |rho| <= 1.25 max rho' (t - t_k) (rho' from
-    the plant, ``_force_drift_rate``; x 1.25 for its change within a sample), which enters the
+    the plant, ``held_torque_rates``; x 1.25 for its change within a sample), which enters the
     plate as a force: each sample adds |ds'| <= R dt^2 / (2 M), |ds| <= R dt^3 / (6 M)
     (M = m + min m_r) and alpha_k deviates by <= G_v |ds'| + G_s |ds| (the l1 gains of the
     predicted loop from the plate's rate and position, by its linear impulse response). The
@@ -422,7 +412,7 @@ def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs):
     swings from 4.5 N to 20 N and is predicted to the bound."""
     task = load_task(ROOT / "tasks" / "panda_push.toml")
     for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
-        *_, m_r = _push_quantities(task, log)
+        *_, m_r = push_quantities[name]
         steps = len(log["t"])
         alpha_pred, s_pred = _plate_prediction(environment, m_r, steps)
         G_v = float(np.abs(_plate_prediction(environment, m_r, steps, 0.0, False, sd0=1.0)[0])
@@ -432,7 +422,10 @@ def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs):
         plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
                              State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
                              environment)
-        R = 1.25 * float(np.abs(_force_drift_rate(plant, log, m_r)).max())
+        # rho' = d/dt (alpha + m_r(q_k) s'') along the plant's flow; rho(t_k) = 0 by (15)
+        drift = held_torque_rates(plant, log,
+                                  lambda k, d, m_r=m_r: d.alpha[0] + m_r[k] * d.s_ddot[0])
+        R = 1.25 * float(np.abs(drift).max())
         M = environment.mass + float(m_r.min())
         bound_alpha = G_v * R * PUSH_DT ** 2 / (2 * M) + G_s * R * PUSH_DT ** 3 / (6 * M)
         gap_alpha = float(np.abs(log["alpha"] - alpha_pred).max())
