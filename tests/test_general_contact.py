@@ -672,7 +672,7 @@ def test_rod_contact_forces_follow_the_force_loop_prediction(label, rod_runs, ta
     last force, alpha_meas_k - alpha_{k-1}, with alpha_meas_k = (N^T L^-1 N)^-1 N^T L^-1 f_meas_k
     from the plant's reading f_meas = f_c + Lambda_0o thetadot (numpy, N(q_k) and
     L = Lambda_0o(R_k) from Pinocchio: the object's inertia term and N's change over a sample),
-    G its l1 gain through the loop (``_force_loop_gain``, ~1.4)."""
+    G its l1 gain through the loop (``_force_loop_gain``, 1.07)."""
     task, log = tasks["panda_rod"], rod_runs[label]
     from hybridgen.runtime.simulation import object_inertia
 
