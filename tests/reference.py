@@ -253,3 +253,83 @@ def reciprocal_change(rng: np.random.Generator, kind: str) -> np.ndarray:
     else:
         X = _mixing(rng, 6)
     return X
+
+
+# --- closed loops: the zero-order-hold solution of the PD error dynamics ---------------------
+
+
+def zoh_pd_matrices(k_p: float, k_v: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(A_cl, B_d) of e'' + k_v e' + k_p e = d sampled with the PD (and d) held over each
+    sample: the double integrator's exact ZOH discretisation, exp([[0, 1, 0], [0, 0, 1],
+    [0, 0, 0]] dt) = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]] (the augmented matrix is
+    nilpotent, so the series ends), gives x+ = A_d x + B_d u with A_d = [[1, dt], [0, 1]],
+    B_d = [dt^2/2, dt]; u = -k_p e - k_v e' + d, so A_cl = A_d - B_d [k_p, k_v]."""
+    A_d = np.array([[1.0, dt], [0.0, 1.0]])
+    B_d = np.array([[dt * dt / 2.0], [dt]])
+    return A_d - B_d @ np.array([[k_p, k_v]]), B_d
+
+
+def zoh_pd_response(e0: np.ndarray, de0: np.ndarray, k_p: float, k_v: float, dt: float,
+                    steps: int, d: np.ndarray | None = None,
+                    d_rate: np.ndarray | None = None) -> np.ndarray:
+    """e_k (steps x n) of the sampled loop from (e0, e0'), each of the n components through
+    the same scalar dynamics, with optional forcings (steps x n) held over each sample: d on
+    the rate's equation (an acceleration, through B_d) and d_rate on the error's (e' = rate +
+    d_rate, adding dt d_rate to e each sample)."""
+    A_cl, B_d = zoh_pd_matrices(k_p, k_v, dt)
+    x = np.stack([np.asarray(e0, float), np.asarray(de0, float)])
+    out = np.zeros((steps, x.shape[1]))
+    for k in range(steps):
+        out[k] = x[0]
+        x = A_cl @ x
+        if d is not None:
+            x = x + B_d @ d[k][None]
+        if d_rate is not None:
+            x[0] = x[0] + dt * d_rate[k]
+    return out
+
+
+def zoh_pd_gains(k_p: float, k_v: float, dt: float, horizon: int = 20000) -> tuple[float, float]:
+    """(G_e, G_v) = sum_k |[1 0] A_cl^k e_i|: the l1 gains from a per-sample disturbance of the
+    error (G_e) and of its rate (G_v) to the error; |e_k - e_pred_k| <= G_e sup|dE| + G_v
+    sup|dV| for disturbances dE, dV added each sample (componentwise, and in the 2-norm for
+    vectors whose components share the dynamics). ``horizon`` samples: A_cl's spectral radius
+    at the gains used (1 - sqrt(k_p) dt) makes the remainder negligible."""
+    A_cl, _ = zoh_pd_matrices(k_p, k_v, dt)
+    g = np.zeros(2)
+    power = np.eye(2)
+    for _ in range(horizon):
+        g += np.abs(power[0])
+        power = A_cl @ power
+    return float(g[0]), float(g[1])
+
+
+def held_torque_rates(plant, log, observe, h: float = 1e-6) -> np.ndarray:
+    """d/dt observe(k, dyn) under each sample's held torque, at each logged plant state (q, v,
+    y, y_dot, tau): a forward difference (step h s; truncation ~h |d^2/dt^2| and rounding
+    ~1e-16 |observe| / h, both < 1e-3 of the rates here) along the plant's own flow
+    (``plant.solve``, Pinocchio's KKT, with the integrator's stabilisation)."""
+    from hybridgen.runtime.simulation import State
+
+    rows = []
+    for k, t in enumerate(log["t"]):
+        x = State(log["q"][k], log["v"][k], log["y"][k], log["y_dot"][k])
+        tau = log["tau"][k]
+        dyn = plant.solve(t, x, tau)
+        moved = State(pin.integrate(plant.model, x.q, h * x.v), x.v + h * dyn.q_ddot,
+                      x.y + h * x.y_dot, x.y_dot + h * dyn.s_ddot)
+        later = plant.solve(t + h, moved, tau)
+        rows.append((np.asarray(observe(k, later)) - np.asarray(observe(k, dyn))) / h)
+    return np.array(rows)
+
+
+def held_torque_jerk(plant, log, environment=None) -> np.ndarray:
+    """d/dt of the frame's acceleration relative to the environment (theta_dot - a_e, LWA:
+    rows samples, columns linear, angular) under each sample's held torque
+    (``held_torque_rates``)."""
+
+    def relative_acceleration(k: int, dyn) -> np.ndarray:
+        a_e = environment.a_e(dyn.s_ddot) if environment is not None else 0.0
+        return dyn.frame_acceleration - a_e
+
+    return held_torque_rates(plant, log, relative_acceleration)

@@ -13,7 +13,6 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.codegen import generate
-from hybridgen.derive.contact import force_transform, motion_transform
 from hybridgen.derive.models import load_urdf
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import StatusError, load
@@ -24,11 +23,16 @@ from conftest import record_error
 from reference import (
     PANDA_FINGERS,
     PANDA_READY,
+    held_torque_jerk,
+    null_space,
+    pinocchio_reference,
     random_configuration,
     random_contact,
     random_spd,
     random_spsd,
     rel_err,
+    zoh_pd_gains,
+    zoh_pd_response,
 )
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,32 +78,67 @@ def _frame(robot, q):
 # --- contact geometry --------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", CONTACT_TASKS)
-def test_contact_geometry_against_pinocchio(name, tasks, modules):
-    """N(q), T(q) from the task's constants (numpy transforms / Pinocchio frames), N^T T = 0,
-    and T_dot_beta: N^T T_dot_beta = -Ndot^T theta with Ndot by central differences."""
-    task, module = tasks[name], modules[name]
+def _world_normals_task(task):
+    """panda_plane with its three normals read as world coordinates about the world origin
+    (a horizontal plane at z = 0.4: f_z, and the couples about x and y): the world-frame
+    branch of ``contact`` for normals, which no task file has."""
+    assert task.contact.kind == "normals" and task.contact.frame == "operational"
+    normals = np.column_stack([unit_force([0.0, 0.0, 0.4], [0.0, 0.0, 1.0]),
+                               np.eye(6)[:, 3], np.eye(6)[:, 4]])
+    contact = dataclasses.replace(task.contact, frame="world", vectors=normals)
+    return dataclasses.replace(task, name="panda_plane_world", contact=contact,
+                               functions=("contact",))
+
+
+def unit_force(point, direction):
+    """[d; p x d] for a unit force along d through p: Pinocchio's SE3(1, p).act(Force(d, 0))."""
+    d = np.asarray(direction, dtype=float) / np.linalg.norm(direction)
+    return pin.SE3(np.eye(3), np.asarray(point, float)).act(pin.Force(d, np.zeros(3))).vector
+
+
+@pytest.fixture(scope="module")
+def world_normals(tasks, tmp_path_factory):
+    task = _world_normals_task(tasks["panda_plane"])
+    return task, load(generate(task, tmp_path_factory.mktemp("world") / task.name))
+
+
+def _geometry_reference(spec, oMf: pin.SE3) -> tuple[str, np.ndarray]:
+    """Which of N, T the spec gives, and its value LWA at the frame origin o, from Pinocchio:
+    a vertex (op-frame position r, world normal n) is the force n through o + R r; operational
+    normals/tangents are moved by SE3(R, 0).act; world ones, written about the world origin, by
+    SE3(1, o).actInv (the world origin's vectors seen at o)."""
+    R, o = oMf.rotation, oMf.translation
+    if spec.kind == "vertices":
+        return "N", np.column_stack([
+            pin.SE3(np.eye(3), R @ p).act(pin.Force(n, np.zeros(3))).vector
+            for p, n in zip(spec.positions, spec.normals, strict=True)])
+    placement = pin.SE3(R, np.zeros(3)) if spec.frame == "operational" else pin.SE3(
+        np.eye(3), o).inverse()
+    spatial = pin.Force if spec.kind == "normals" else pin.Motion
+    cols = [placement.act(spatial(col)).vector for col in spec.vectors.T]
+    return ("N" if spec.kind == "normals" else "T"), np.column_stack(cols)
+
+
+@pytest.mark.parametrize("name", CONTACT_TASKS + ["panda_plane_world"])
+def test_contact_geometry_against_pinocchio(name, tasks, modules, world_normals):
+    """N(q), T(q) from the task's constants moved by Pinocchio's SE3 actions of the frame
+    placement (tool or world frame), N^T T = 0, theta = J q_dot - v_e, and T_dot_beta:
+    N^T T_dot_beta = -Ndot^T theta with Ndot by central differences. Exact algebra on O(1)
+    entries: 1e-13 relative; the difference (step 1e-6, O(eps^2) ~ 1e-12 truncation and
+    1e-16/1e-6 = 1e-10 rounding, times |theta| ~ 3) is held to 1e-7."""
+    task, module = world_normals if name == "panda_plane_world" else (tasks[name], modules[name])
     spec, robot = task.contact, task.robot
     rng = np.random.default_rng(7)
-    worst_n = worst_b = 0.0
+    worst_n = worst_b = worst_nt = 0.0
     for _ in range(30):
         q, v = _near_ready(rng, robot), rng.standard_normal(robot.nv)
         v_e = rng.standard_normal(6)
         out = module["contact"](q=q, q_dot=v, v_e=v_e)
         N, T = out["N"].reshape(6, -1), out["T"].reshape(6, -1)
-        oMf = _frame(robot, q)
-        R, o = oMf.rotation, oMf.translation
-        if spec.kind == "vertices":
-            ref = np.column_stack([np.concatenate([n, np.cross(R @ p, n)])
-                                   for p, n in zip(spec.positions, spec.normals, strict=True)])
-            worst_n = max(worst_n, rel_err(N, ref))
-        elif spec.kind == "normals" and spec.frame == "operational":
-            worst_n = max(worst_n, rel_err(N, force_transform(R.T, np.zeros(3)) @ spec.vectors))
-        elif spec.kind == "normals":
-            worst_n = max(worst_n, rel_err(N, force_transform(np.eye(3), o) @ spec.vectors))
-        else:  # tangents in world coordinates
-            worst_n = max(worst_n, rel_err(T, motion_transform(np.eye(3), o) @ spec.vectors))
-        assert np.abs(N.T @ T).max() < 1e-13
+        which, ref = _geometry_reference(spec, _frame(robot, q))
+        worst_n = max(worst_n, rel_err(N if which == "N" else T, ref))
+        worst_nt = max(worst_nt, float(np.linalg.norm(N.T @ T))
+                       / (np.linalg.norm(N) * np.linalg.norm(T)))
         theta = out["theta"]
         J = pin.computeFrameJacobian(robot.model, robot.model.createData(), q, robot.frame_id,
                                      pin.LOCAL_WORLD_ALIGNED)
@@ -109,9 +148,10 @@ def test_contact_geometry_against_pinocchio(name, tasks, modules):
         Nm = module["contact"](q=pin.integrate(robot.model, q, -eps * v), q_dot=v, v_e=v_e)["N"]
         Ndot = (Np - Nm).reshape(6, -1) / (2 * eps)
         worst_b = max(worst_b, rel_err(-N.T @ out["T_dot_beta"], Ndot.T @ theta))
-    record_error(name, "N(q), T(q)", worst_n, 30)
+    record_error(name, "N(q), T(q) vs Pinocchio", worst_n, 30)
+    record_error(name, "N^T T / |N||T|", worst_nt, 30)
     record_error(name, "T_dot_beta (finite diff.)", worst_b, 30)
-    assert worst_n < 1e-13 and worst_b < 1e-7
+    assert worst_n < 1e-13 and worst_nt < 1e-13 and worst_b < 1e-7
 
 
 # --- contact dynamics against the plant -------------------------------------------------------
@@ -253,6 +293,162 @@ def test_singular_arm_configuration_gives_status_singular(rank_modules):
     assert err.value.status == -5
 
 
+# --- the task files' own functions against Pinocchio and the paper's formulas ----------------
+
+
+def _omega_f(N, A):
+    """(5), 000: N (N^T A^-1 N)^-1 N^T A^-1 (numpy)."""
+    AiN = np.linalg.solve(A, N)
+    return N @ np.linalg.solve(N.T @ AiN, AiN.T)
+
+
+def _omega_m(T, B):
+    """(7), 000: T (T^T B^-1 T)^-1 T^T B^-1 (numpy)."""
+    BiT = np.linalg.solve(B, T)
+    return T @ np.linalg.solve(T.T @ BiT, BiT.T)
+
+
+def _task_contact(task, q):
+    """(N, T) of a task with a fixed geometry, from Pinocchio (N or T as the task gives it,
+    the other its numpy null space)."""
+    which, ref = _geometry_reference(task.contact, _frame(task.robot, q))
+    return (ref, null_space(ref)) if which == "N" else (null_space(ref), ref)
+
+
+@pytest.mark.parametrize("name", ["panda_plane", "ur5_cone_groove"])
+def test_task_dynamics_equal_pinocchio(name, tasks, modules):
+    """M, h, g, oMf, J, J_dot q_dot of the task's own generated ``dynamics`` against
+    Pinocchio (crba, nonLinearEffects, frame placement and LWA Jacobians). Exact algebra in
+    another operation order: 1e-12 relative (foundation: <= 6.4e-14 measured elsewhere)."""
+    task, module = tasks[name], modules[name]
+    robot = task.robot
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(20):
+        q, v = _near_ready(rng, robot), rng.standard_normal(robot.nv)
+        out = module["dynamics"](q=q, q_dot=v)
+        ref = pinocchio_reference(robot, q, v, np.zeros(robot.nv))
+        for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
+            worst = max(worst, rel_err(out[key].reshape(ref[key].shape), ref[key]))
+    record_error(name, "dynamics vs Pinocchio", worst, 20)
+    assert worst < 1e-12
+
+
+def _kkt(M, h, J, Jdqd, N, Phi_e, b_e, Tdb, tau):
+    """The contact model (13)-(16) of 000 as one numpy solve over Pinocchio's M, h, J, J_dot
+    q_dot: M q_ddot + h = tau - J^T N alpha (f_c = N alpha is what the robot applies) and
+    N^T thetadot' = 0 with thetadot' = J q_ddot + J_dot q_dot - a_e - T_dot_beta,
+    a_e = Phi_e f_c + b_e. Returns (thetadot', f_c, cond(K))."""
+    nv = M.shape[0]
+    K = np.block([[M, J.T @ N], [N.T @ J, -N.T @ Phi_e @ N]])
+    sol = np.linalg.solve(K, np.concatenate([tau - h, N.T @ (b_e + Tdb - Jdqd)]))
+    q_ddot, alpha = sol[:nv], sol[nv:]
+    f_c = N @ alpha
+    return J @ q_ddot + Jdqd - Phi_e @ f_c - b_e - Tdb, f_c, float(np.linalg.cond(K))
+
+
+@pytest.mark.parametrize("name", ["panda_plane", "ur5_cone_groove"])
+def test_task_decoupled_control_gives_24_and_25_on_a_pinocchio_kkt_solve(name, tasks, modules):
+    """The task's ``decoupled_control`` (21) at its own contact geometry (N, T from Pinocchio),
+    random SPD A, B, SPSD Phi_e of every rank, random T_dot_beta, b_e, commands and tau_0:
+    the KKT solve of the model over Pinocchio's M, h, J gives thetadot' = Omega_m(B)
+    thetadot'_u (24) and f_c = Omega_f(A) f_c_u (25), Omega from (5), (7) in numpy. Bound
+    1e-9 relative: the solve's error is ~eps cond(K) (cond(K) <= 1e7 is asserted, so 2e-9 at
+    worst, 1e-10 typical); the tasks' regular configurations keep it there."""
+    task, module = tasks[name], modules[name]
+    robot = task.robot
+    rng = np.random.default_rng(12)
+    worst = worst_cond = 0.0
+    for rank_e in range(7):
+        for _ in range(3):
+            q = (_near_ready(rng, robot) if robot.nq == 7
+                 else _regular_configuration(robot, rng))
+            v = rng.standard_normal(robot.nv)
+            N, T = _task_contact(task, q)
+            A, B = random_spd(rng, cond=1e2), random_spd(rng, cond=1e2)
+            Phi_e, b_e = 0.1 * random_spsd(rng, rank_e), rng.standard_normal(6)
+            Tdb, tdu, fcu = (rng.standard_normal(6) for _ in range(3))
+            out = module["decoupled_control"](
+                q=q, q_dot=v, N=N, T=T, T_dot_beta=Tdb, Phi_e=Phi_e, b_e=b_e, A=A, B=B,
+                theta_dot_prime_u=tdu, f_c_u=fcu, tau_0=rng.standard_normal(robot.nv))
+            ref = pinocchio_reference(robot, q, v, np.zeros(robot.nv))
+            tdp, f_c, cond = _kkt(ref["M"], ref["h"], ref["J"], ref["J_dot_q_dot"], N, Phi_e,
+                                  b_e, Tdb, out["tau"])
+            worst_cond = max(worst_cond, cond)
+            worst = max(worst, rel_err(tdp, _omega_m(T, B) @ tdu),
+                        rel_err(f_c, _omega_f(N, A) @ fcu),
+                        rel_err(out["theta_dot_prime_cmd"], _omega_m(T, B) @ tdu),
+                        rel_err(out["f_c_cmd"], _omega_f(N, A) @ fcu))
+    record_error(name, "decoupling (24), (25) vs Pinocchio KKT", worst, 21)
+    assert worst_cond < 1e7
+    assert worst < 1e-9
+
+
+def test_task_force_loop_of_the_plane(tasks, modules):
+    """panda_plane's Fig. 5 loop (r = 3) against numpy: alpha_meas =
+    (N^T L^-1 N)^-1 N^T L^-1 f_meas, z+ = z + dt e, f_c_u = N (alpha_d + k_p e + k_i z+),
+    power = theta^T f_meas, power_projected = theta^T N alpha_meas. Solves of cond <= 1e2
+    Lambda_0o and cond(N) = 1: 1e-12 relative."""
+    task, module = tasks["panda_plane"], modules["panda_plane"]
+    rng = np.random.default_rng(13)
+    worst = 0.0
+    for _ in range(30):
+        N, _ = _task_contact(task, _near_ready(rng, task.robot))
+        L0o = random_spd(rng, cond=1e2)
+        f, theta = rng.standard_normal(6), rng.standard_normal(6)
+        alpha_d, z = rng.standard_normal(3), rng.standard_normal(3)
+        k_p, k_i, dt = rng.uniform(0.1, 1.0, 3), rng.uniform(1.0, 10.0, 3), np.array([1e-3])
+        out = module["force_loop"](f_meas=f, theta=theta, N=N, Lambda_0o=L0o, alpha_d=alpha_d,
+                                   z=z, k_p=k_p, k_i=k_i, dt=dt)
+        LiN = np.linalg.solve(L0o, N)
+        alpha = np.linalg.solve(N.T @ LiN, LiN.T @ f)
+        e = alpha_d - alpha
+        z_next = z + dt * e
+        worst = max(worst, rel_err(out["alpha_meas"], alpha), rel_err(out["z_next"], z_next),
+                    rel_err(out["f_c_u"], N @ (alpha_d + k_p * e + k_i * z_next)),
+                    abs(out["power"].item() - theta @ f) / (np.linalg.norm(theta)
+                                                           * np.linalg.norm(f)),
+                    abs(out["power_projected"].item() - theta @ N @ alpha)
+                    / (np.linalg.norm(theta) * np.linalg.norm(N @ alpha)))
+    record_error("panda_plane", "force loop vs numpy", worst, 30)
+    assert worst < 1e-12
+
+
+def test_rod_complement_spans_the_reciprocal_complement(tasks, modules):
+    """panda_rod's ``complement`` at the rod's N(q): N^T T = 0, T^T T = 1 and T T^T equals the
+    projector onto numpy's SVD null space of N^T (orthonormal bases of one subspace). Exact
+    algebra on cond(N) ~ 2 matrices: 1e-13."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    rng = np.random.default_rng(14)
+    worst = 0.0
+    for _ in range(30):
+        N, T_ref = _task_contact(task, _near_ready(rng, task.robot))
+        T = module["complement"](N=N)["T"].reshape(6, 4)
+        worst = max(worst, float(np.linalg.norm(N.T @ T)) / np.linalg.norm(N),
+                    float(np.linalg.norm(T.T @ T - np.eye(4))),
+                    float(np.linalg.norm(T @ T.T - T_ref @ T_ref.T)))
+    record_error("panda_rod", "complement vs SVD null space", worst, 30)
+    assert worst < 1e-13
+
+
+def test_rod_projections_general_are_3_and_4(tasks, modules):
+    """panda_rod's ``projections_general`` for the rod's N(q), T from numpy and complements
+    N' = null(T^T) + N X, T' = null(N^T) + T Y (random X, Y): equal to N' (T^T N')^-1 T^T (3)
+    and T' (N^T T')^-1 N^T (4) written in numpy. Solves of cond <= ~1e2: 1e-12 relative."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    rng = np.random.default_rng(15)
+    worst = 0.0
+    for _ in range(30):
+        N, T = _task_contact(task, _near_ready(rng, task.robot))
+        Np = null_space(N) + N @ rng.standard_normal((2, 4))
+        Tp = null_space(T) + T @ rng.standard_normal((4, 2))
+        g = module["projections_general"](N=N, T=T, N_prime=Np, T_prime=Tp)
+        worst = max(worst, rel_err(g["Omega_f_bar_general"], Np @ np.linalg.solve(T.T @ Np, T.T)),
+                    rel_err(g["Omega_m_bar_general"], Tp @ np.linalg.solve(N.T @ Tp, N.T)))
+    record_error("panda_rod", "projections_general vs (3), (4)", worst, 30)
+    assert worst < 1e-12
+
+
 # --- Fig. 5 force loop ---------------------------------------------------------------------------
 
 
@@ -289,55 +485,269 @@ def rod_runs(tasks, modules):
     }
 
 
+ROD_DT, ROD_KP, ROD_KD = 1e-3, 400.0, 40.0  # rod_scenario's sample time and pose PD
+ROD_W, ROD_AMP, ROD_TURN = 2.0, 0.05, 0.3  # its desired slide (m) and turn (rad) at 2 rad/s
+FORCE_KP, FORCE_KI = 0.2, 5.0  # its Fig. 5 loop gains
+
+
+def _rod_plant(task, log, environment):
+    """A fresh ContactPlant with the scenario's vertices and reference (the logged start)."""
+    from hybridgen.runtime.scenarios.contact import vertices_of
+
+    start = State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0])
+    return ContactPlant(task.robot.model, task.robot.frame, vertices_of(task), start, environment)
+
+
+def _plant_errors(task, log, environment):
+    """Measured on the plant's own state with Pinocchio (not the generated oMf): the pose
+    error e = [p_d - p; phi], phi = log3(E), E = R_d R^T; its rate as the controller forms it,
+    psi = v_d - theta_rel; the log-rate forcing n = phi' - psi_angular = Jlog3(E)(E^T w_d - w)
+    - (w_d - w) (E^T E' = [E^T w_d - w]x, Pinocchio's Jlog3 is log3's right Jacobian); and the
+    constraint term c = Omega_bar_m(B)(T_dot_beta - PD) by which the relative acceleration
+    differs from the PD law a_d + k_v psi + k_p e when (24) holds (a_rel = PD + c), with
+    B = Lambda_0^-1 = J M^-1 J^T, N(q) and T_dot_beta = -N (N^T N)^-1 Ndot^T theta_rel from
+    Pinocchio (Ndot_i = [0; (w x R r_i) x n_i] for faces that translate)."""
+    robot, spec = task.robot, task.contact
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    steps = len(log["t"])
+    e, psi, n_log, c = (np.zeros((steps, 6)) for _ in range(4))
+    for k in range(steps):
+        q, v = log["q"][k], log["v"][k]
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacements(model, data)
+        oMf = data.oMf[fid]
+        R = oMf.rotation
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        v_e = environment.v_e(log["y_dot"][k]) if environment else np.zeros(6)
+        theta = J @ v - v_e
+        w = (J @ v)[3:]
+        E = log["R_d"][k] @ R.T
+        e[k] = np.concatenate([log["p_d"][k] - oMf.translation, pin.log3(E)])
+        psi[k] = log["v_d"][k] - theta
+        w_d = log["v_d"][k][3:]
+        n_log[k, 3:] = pin.Jlog3(E) @ (E.T @ w_d - w) - (w_d - w)
+        arms = [R @ p for p in spec.positions]
+        N = np.column_stack([np.concatenate([nv, np.cross(a, nv)])
+                             for a, nv in zip(arms, spec.normals, strict=True)])
+        N_dot = np.column_stack([np.concatenate([np.zeros(3), np.cross(np.cross(w, a), nv)])
+                                 for a, nv in zip(arms, spec.normals, strict=True)])
+        T_dot_beta = -N @ np.linalg.solve(N.T @ N, N_dot.T @ theta)
+        B = J @ np.linalg.solve(data.M, J.T)
+        pd = log["a_d"][k] + ROD_KD * psi[k] + ROD_KP * e[k]
+        c[k] = B @ N @ np.linalg.solve(N.T @ B @ N, N.T @ (T_dot_beta - pd))
+    return e, psi, n_log, c
+
+
+def _zoh_bound(jerk, feedforward_rate, c, n_log):
+    """Bound on |e_k - e_pred_k| for one 3-vector part (position or orientation) of the pose
+    error, e_pred the ZOH solution of e'' + k_v e' + k_p e = 0 from the measured (e_0, psi_0).
+    Within sample k the true loop is e' = psi + n, psi' = -(k_p e_k + k_v psi_k) - c_k - delta(t),
+    delta(t) = (a_rel(t) - a_rel(t_k)) - (a_d(t) - a_d(t_k)): the plant's acceleration drifts
+    under the held torque at the rate j (``held_torque_jerk`` at the samples, x 1.25 for its
+    change within a sample: j varies on the loop's 1/sqrt(k_p) = 50 ms, i.e. <= 2 % a sample,
+    and O(sqrt(k_p) dt) = 2 % terms), the feed-forward at |a_d'| <= w^3 amplitude. So each sample
+    adds dV <= dt |c| + J dt^2 / 2 to the rate and dE <= dt^2 |c| / 2 + J dt^3 / 6 + 1.25 dt |n|
+    to the error (J = 1.25 j + |a_d'|), and |e_k - e_pred_k| <= G_e sup dE + G_v sup dV
+    (``zoh_pd_gains``: the l1 gains of the sampled loop, 100 and 2.45 at these gains)."""
+    G_e, G_v = zoh_pd_gains(ROD_KP, ROD_KD, ROD_DT)
+    dt = ROD_DT
+    J = 1.25 * float(np.linalg.norm(jerk, axis=1).max()) + feedforward_rate
+    c_max = float(np.linalg.norm(c, axis=1).max())
+    n_max = float(np.linalg.norm(n_log, axis=1).max())
+    dE = dt * dt / 2 * c_max + J * dt ** 3 / 6 + 1.25 * dt * n_max
+    dV = dt * c_max + J * dt * dt / 2
+    return G_e * dE + G_v * dV
+
+
 @pytest.mark.parametrize("label", ["fixed", "moving"])
-def test_rod_closed_loop_is_decoupled_at_every_step(label, rod_runs):
+def test_rod_pose_error_follows_the_zoh_solution_of_the_pd(label, rod_runs, tasks):
+    """The rod starts at rest on its path while the path moves (psi_0 = v_d(0): 0.1 m/s,
+    0.6 rad/s): the pose error measured on the plant (Pinocchio kinematics of its q) follows
+    the exact ZOH solution of e'' + 40 e' + 400 e = 0 from the measured (e_0, psi_0), in both
+    parts, within the bound derived in ``_zoh_bound`` from the plant's held-torque jerk, the
+    constraint term and the log's curvature; the decay is the derived one, with the fixture
+    moving as well (the error is relative to it)."""
+    task, log = tasks["panda_rod"], rod_runs[label]
+    environment = MOVING if label == "moving" else None
+    e, psi, n_log, c = _plant_errors(task, log, environment)
+    predicted = zoh_pd_response(e[0], psi[0], ROD_KP, ROD_KD, ROD_DT, len(e))
+    jerk = held_torque_jerk(_rod_plant(task, log, environment), log, environment)
+    for part, cols, amplitude in (("position", slice(0, 3), ROD_AMP),
+                                  ("orientation", slice(3, 6), ROD_TURN)):
+        gap = float(np.linalg.norm(e[:, cols] - predicted[:, cols], axis=1).max())
+        bound = _zoh_bound(jerk[:, cols], ROD_W ** 3 * amplitude, c[:, cols], n_log[:, cols])
+        peak = float(np.linalg.norm(predicted[:, cols], axis=1).max())
+        record_error("panda_rod", f"{label} {part}: |e - e_zoh| / bound", gap / bound, len(e))
+        record_error("panda_rod", f"{label} {part}: |e - e_zoh| / peak", gap / peak, len(e))
+        assert gap <= bound, (part, gap, bound)
+        # the prediction itself: peak |psi_0| / (sqrt(k_p) e) of the critically damped decay
+        assert peak == pytest.approx(np.linalg.norm(psi[0, cols]) / (20.0 * np.e), rel=0.02)
+
+
+@pytest.mark.parametrize("label", ["fixed", "moving"])
+def test_rod_closed_loop_identities_hold_at_every_step(label, rod_runs, rod_gap_rates):
+    """Every sample: (24), (25) on the plant's exact instantaneous dynamics (<= 1e-9 relative;
+    measured <= 1.4e-11: Lambda_0's conditioning); the force loop's own identity on the plant,
+    alpha = alpha_d + k_p (alpha_d - alpha_meas) + k_i z+ (f_c = Omega_f(A) f_c_u = f_c_u,
+    N of full rank; 1e-9 relative); reciprocity, power_projected = sum_i alpha_meas_i n_i . v_i
+    (theta^T N alpha_meas, with N_i^T theta the plant's gap rate of vertex i from Pinocchio;
+    1e-9 of |theta| |N alpha_meas|); the plant keeps its contacts (gaps <= 1e-9 m)."""
     log = rod_runs[label]
-    record_error("panda_rod", f"closed loop (24) residual ({label})",
-                 float(log["motion_residual"].max()), len(log["t"]))
-    record_error("panda_rod", f"closed loop (25) residual ({label})",
-                 float(log["force_residual"].max()), len(log["t"]))
-    assert log["motion_residual"].max() < 1e-8
-    assert log["force_residual"].max() < 1e-8
-    late = log["t"] > 0.5
-    assert log["pose_error"][late].max() < 2e-4  # m, after the initial transient
-    assert log["orientation_error"][late].max() < 1e-3  # rad
-    force_error = np.abs(log["alpha"] - log["alpha_d"])[late].max()
-    assert force_error < (0.05 if label == "fixed" else 0.2)  # N, one-sample sensor delay
-    assert log["gap"].max() < 1e-9  # the plant keeps the contacts
+    assert log["motion_residual"].max() <= 1e-9
+    assert log["force_residual"].max() <= 1e-9
+    alpha, alpha_d, alpha_meas = log["alpha"], log["alpha_d"], log["alpha_meas"]
+    law = alpha_d + FORCE_KP * (alpha_d - alpha_meas) + FORCE_KI * log["z"]
+    force_identity = float((np.linalg.norm(alpha - law, axis=1)
+                            / np.linalg.norm(law, axis=1)).max())
+    rates, scales = rod_gap_rates[label]
+    reciprocity = float((np.abs(log["power_projected"] - np.einsum("ki,ki->k", rates, alpha_meas))
+                         / np.maximum(scales, 1e-300)).max())
+    drift = float(np.abs(rates).max())
+    for name, value in (("(24)", log["motion_residual"].max()),
+                        ("(25)", log["force_residual"].max()),
+                        ("force loop identity", force_identity),
+                        ("reciprocity identity", reciprocity),
+                        ("max gap rate n_i . v_i (m/s)", drift)):
+        record_error("panda_rod", f"closed loop {name} ({label})", float(value), len(log["t"]))
+    assert force_identity <= 1e-9 and reciprocity <= 1e-9
+    assert log["gap"].max() < 1e-9
 
 
-def test_reciprocity_power_is_zero_while_contact_holds(rod_runs):
-    """Figs. 6-7: theta^T Omega_f(Lambda_0o) f_meas stays at round-off while theta^T f_meas
-    carries the object's inertial power; with a moving environment the end-effector velocity
-    (not the relative one) gives a non-zero projected power (docs/errata.md)."""
+def _gap_rates(task, log, environment):
+    """Per sample, each vertex's gap rate on the plant, N_i^T theta_rel = n_i . (v + w x R r_i)
+    (Pinocchio's frame velocity of the plant's q, v), and |theta_rel| |N alpha_meas|."""
+    model, data, fid = task.robot.model, task.robot.model.createData(), task.robot.frame_id
+    pairs = list(zip(task.contact.positions, task.contact.normals, strict=True))
+    rates, scales = np.zeros((len(log["t"]), len(pairs))), np.zeros(len(log["t"]))
+    for k in range(len(log["t"])):
+        pin.forwardKinematics(model, data, log["q"][k], log["v"][k])
+        pin.updateFramePlacements(model, data)
+        R = data.oMf[fid].rotation
+        v_e = environment.v_e(log["y_dot"][k]) if environment else np.zeros(6)
+        theta = pin.getFrameVelocity(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector - v_e
+        rates[k] = [n @ (theta[:3] + np.cross(theta[3:], R @ p)) for p, n in pairs]
+        N = np.column_stack([np.concatenate([n, np.cross(R @ p, n)]) for p, n in pairs])
+        scales[k] = np.linalg.norm(theta) * np.linalg.norm(N @ log["alpha_meas"][k])
+    return rates, scales
+
+
+@pytest.fixture(scope="module")
+def rod_gap_rates(rod_runs, tasks):
+    return {label: _gap_rates(tasks["panda_rod"], log, MOVING if label == "moving" else None)
+            for label, log in rod_runs.items()}
+
+
+def _force_loop_prediction(alpha_d):
+    """The Fig. 5 loop closed on an ideal one-sample-late sensor (alpha_meas_k = alpha_{k-1},
+    alpha_meas_0 = alpha_d_0, z_0 = 0): alpha_k = alpha_d + k_p e + k_i z+, e = alpha_d -
+    alpha_meas, z+ = z + dt e, as the controller applies it with f_c = Omega_f(A) f_c_u."""
+    alpha = np.zeros_like(alpha_d)
+    z = np.zeros(alpha_d.shape[1])
+    meas = alpha_d[0]
+    for k in range(len(alpha_d)):
+        err = alpha_d[k] - meas
+        z = z + ROD_DT * err
+        alpha[k] = alpha_d[k] + FORCE_KP * err + FORCE_KI * z
+        meas = alpha[k]
+    return alpha
+
+
+def _force_loop_gain(steps=5000):
+    """l1 gain from a per-sample sensor deviation delta_k (alpha_meas_k = alpha_{k-1} +
+    delta_k) to alpha_k: the impulse response of the linear loop above."""
+    gain, z, prev, delta = 0.0, 0.0, 0.0, 1.0
+    for _ in range(steps):
+        meas = prev + delta
+        z -= ROD_DT * meas
+        prev = -FORCE_KP * meas + FORCE_KI * z
+        gain += abs(prev)
+        delta = 0.0
+    return gain
+
+
+@pytest.mark.parametrize("label", ["fixed", "moving"])
+def test_rod_contact_forces_follow_the_force_loop_prediction(label, rod_runs, tasks):
+    """The plant's contact forces alpha equal the prediction of the Fig. 5 loop on a
+    one-sample-late sensor, within G delta: delta_k = the plant sensor's deviation from the
+    last force, alpha_meas_k - alpha_{k-1}, with alpha_meas_k = (N^T L^-1 N)^-1 N^T L^-1 f_meas_k
+    from the plant's reading f_meas = f_c + Lambda_0o thetadot (numpy, N(q_k) and
+    L = Lambda_0o(R_k) from Pinocchio: the object's inertia term and N's change over a sample),
+    G its l1 gain through the loop (``_force_loop_gain``, 1.07)."""
+    task, log = tasks["panda_rod"], rod_runs[label]
+    from hybridgen.runtime.simulation import object_inertia
+
+    payload = task.robot.payload.spatial_inertia()
+    model, data, fid = task.robot.model, task.robot.model.createData(), task.robot.frame_id
+    alpha = log["alpha"]
+    delta = 0.0
+    for k in range(1, len(log["t"])):
+        pin.framesForwardKinematics(model, data, log["q"][k])
+        R = data.oMf[fid].rotation
+        N = np.column_stack([np.concatenate([n, np.cross(R @ p, n)])
+                             for p, n in zip(task.contact.positions, task.contact.normals,
+                                             strict=True)])
+        LiN = np.linalg.solve(object_inertia(payload, R), N)
+        meas = np.linalg.solve(N.T @ LiN, LiN.T @ log["f_meas"][k])
+        delta = max(delta, float(np.linalg.norm(meas - alpha[k - 1])))
+    predicted = _force_loop_prediction(log["alpha_d"])
+    gap = float(np.linalg.norm(alpha - predicted, axis=1).max())
+    bound = _force_loop_gain() * delta
+    record_error("panda_rod", f"{label} forces: |alpha - alpha_pred| / bound", gap / bound,
+                 len(alpha))
+    assert gap <= bound, (gap, bound)
+
+
+def test_reciprocity_power_is_zero_while_contact_holds(rod_runs, rod_gap_rates):
+    """Figs. 6-7: theta^T Omega_f(Lambda_0o) f_meas = sum_i alpha_meas_i N_i^T theta (the
+    identity above) is nothing but the plant's constraint drift: at most max |N_i^T theta| (the
+    gap rates under Baumgarte stabilisation, measured on the plant: <= 1e-9 m/s) times
+    |alpha_meas|_1, while theta^T f_meas carries the object's inertial power (> 1e-3 W); with a
+    moving environment the end-effector velocity (not the relative one) gives a non-zero
+    projected power (docs/errata.md)."""
     for label, log in rod_runs.items():
-        raw = np.abs(log["power"]).max()
-        projected = np.abs(log["power_projected"]).max()
-        assert projected < 1e-6 * max(raw, 1.0), label
-        assert raw > 1e-3
+        rates, _ = rod_gap_rates[label]
+        drift_power = np.abs(rates).max(axis=1) * np.abs(log["alpha_meas"]).sum(axis=1)
+        assert (np.abs(log["power_projected"]) <= drift_power * (1 + 1e-9) + 1e-15).all(), label
+        assert np.abs(log["power"]).max() > 1e-3
     moving = rod_runs["moving"]
     assert np.abs(moving["power_end_effector"]).max() > 1e3 * np.abs(
         moving["power_projected"]).max()
 
 
-def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules):
-    """The second face is withdrawn at 1 s: the projected power leaves round-off within a few
-    samples, the monitor trips and the force commands are dropped; the arm stays bounded."""
-    log = rod_scenario(modules["panda_rod"], tasks["panda_rod"], duration=1.5,
-                       release_time=1.0)
+def test_reciprocity_power_jumps_when_a_contact_breaks(tasks, modules, rod_runs):
+    """The second face is withdrawn at 1 s. Before, the run is the fixed-face run (identical
+    plant states and torques: every prediction above holds); the projected power leaves the
+    constraint drift within a few samples, the monitor trips and the force commands are
+    dropped. Predicted after the trip: with f_c_cmd = 0 the controller commands
+    thetadot' + T_dot_beta, which satisfies the remaining face's constraint exactly
+    (N^T T_dot_beta = -Ndot^T theta), so the plant's force on face 1 is zero up to its KKT
+    solve's rounding (bound 1e-10 of the 13 N forces: eps cond(K) for cond(K) up to 4e5); the
+    rod keeps moving along n_2, where the face was (N_2^T theta > 0 at every sample)."""
+    task = tasks["panda_rod"]
+    log = rod_scenario(modules["panda_rod"], task, duration=1.5, release_time=1.0)
+    fixed = rod_runs["fixed"]
     t, power = log["t"], np.abs(log["power_projected"])
     before = t < 1.0
-    assert power[before].max() < 1e-6 and not log["contact_lost"][before].any()
-    trip = t[np.argmax(log["contact_lost"])]
-    assert 1.0 <= trip < 1.02  # the RK4 step ending at 1 s already sees the face gone
+    assert np.array_equal(log["q"][before], fixed["q"][before])
+    assert np.array_equal(log["tau"][before], fixed["tau"][before])
+    assert not log["contact_lost"][before].any()  # (its power: the fixed run's drift, above)
+    k_trip = int(np.argmax(log["contact_lost"]))
+    assert 1.0 <= t[k_trip] < 1.02  # the RK4 step ending at 1 s already sees the face gone
     assert power[(t >= 1.0) & (t < 1.02)].max() > 1e-3
+    after = slice(k_trip + 1, None)
+    face1 = float(np.abs(log["alpha"][after, 0]).max())
+    record_error("panda_rod", "after the break: |alpha_1| (N)", face1, len(t) - k_trip - 1)
+    assert face1 <= 1e-10 * float(np.abs(log["alpha_d"]).max())
+    assert (log["alpha"][after, 1] == 0.0).all()
+    rates, _ = _gap_rates(task, log, None)
+    leaving = rates[after, 1]
+    assert leaving.min() > 0.0  # along n_2, into the space the face left
     assert np.abs(log["separation"][t > 1.1]).max() > 1e-4  # the rod left the second face
-    assert log["pose_error"].max() < 0.05
 
 
 def test_rod_decoupling_fails_without_filtering(tasks, modules):
     """A target 2 mm inside the first face, filters with A = B = 1: the filtered controller
-    still gives (24), (25) to round-off; applying (21) to the unfiltered commands lets the
+    still gives (24), (25) (<= 1e-9); applying (21) to the unfiltered commands lets the
     motion controller push on the face (f_c leaves Omega_f(A) f_c_u) and the motion follow
     Omega_m(Lambda_rel^-1), not Omega_m(B) (Eq. 22)."""
     task, module = tasks["panda_rod"], modules["panda_rod"]
@@ -345,7 +755,7 @@ def test_rod_decoupling_fails_without_filtering(tasks, modules):
     good = rod_scenario(module, task, duration=0.3, target_offset=offset, unit_metrics=True)
     bad = rod_scenario(module, task, duration=0.3, filtered=False, target_offset=offset,
                        unit_metrics=True)
-    assert good["force_residual"].max() < 1e-8 and good["motion_residual"].max() < 1e-8
+    assert good["force_residual"].max() <= 1e-9 and good["motion_residual"].max() <= 1e-9
     assert bad["force_residual"].max() > 1e-2
     assert bad["motion_residual"].max() > 1e-2
     record_error("panda_rod", "unfiltered: (25) residual", float(bad["force_residual"].max()),

@@ -12,14 +12,27 @@ import pytest
 
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.scenarios.contact import push_scenario
-from hybridgen.runtime.simulation import TranslatingEnvironment
+from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
+from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment
 
 from conftest import record_error
-from reference import random_configuration, random_contact, random_spd, random_spsd, rel_err
+from reference import (
+    PANDA_READY,
+    held_torque_jerk,
+    held_torque_rates,
+    null_space,
+    random_configuration,
+    random_contact,
+    random_spd,
+    random_spsd,
+    rel_err,
+    zoh_pd_gains,
+    zoh_pd_response,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 RANKS = [1, 2, 3, 4, 5]
+CONFIGURATIONS = 6  # regular configurations per rank in the closed-form check of (14), (15)
 
 
 def solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1):
@@ -86,17 +99,22 @@ def test_contact_force_12_matches_the_full_solve(d, rank_modules):
 @pytest.mark.parametrize("d", RANKS)
 def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
     """Same q, q_dot, u_m, u_f; random Phi^e of every rank and random b^e, b^c: a1^r = u_m and
-    f2^c + (Phi22^r)^-1 a2^r = u_f to 1e-9, while f2^c and a2^r themselves change."""
+    f2^c + (Phi22^r)^-1 a2^r = u_f to 1e-9, while f2^c and a2^r themselves change. Six regular
+    configurations per rank (sigma_min(J) >= 0.05), drawn until six are found."""
     task, module = rank_modules[d]
     robot = task.robot
     model, data = robot.model, robot.model.createData()
     rng = np.random.default_rng(900 + d)
     worst = worst_pin = 0.0
-    for _ in range(6):
+    used = drawn = 0
+    while used < CONFIGURATIONS:  # draw until CONFIGURATIONS regular ones (sigma_min(J) >= 0.05)
+        drawn += 1
+        assert drawn < 20 * CONFIGURATIONS, "regular configurations are too rare"
         q, v = random_configuration(robot, rng), rng.standard_normal(6)
         J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
         if np.linalg.svd(J, compute_uv=False)[-1] < 0.05:
             continue
+        used += 1
         T2, S1 = random_contact(rng, d)
         u_m, u_f = rng.standard_normal(6 - d), rng.standard_normal(d)
         out = module["unknown_env_control"](q=q, q_dot=v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
@@ -129,8 +147,8 @@ def test_closed_loop_14_15_is_independent_of_the_environment(d, rank_modules):
                         np.linalg.norm(f2 + np.linalg.solve(Phi22, a2) - u_f) / scale_f)
             seen.append(f2)
         assert np.ptp(np.array(seen), axis=0).max() > 1e-3  # the contact force does change
-    record_error(f"ur5 d={d}", "(14), (15) for every Phi_e", worst, 42)
-    record_error(f"ur5 d={d}", "Phi_r, b_r vs Pinocchio", worst_pin, 6)
+    record_error(f"ur5 d={d}", "(14), (15) for every Phi_e", worst, 7 * used)
+    record_error(f"ur5 d={d}", "Phi_r, b_r vs Pinocchio", worst_pin, used)
     assert worst < 1e-9 and worst_pin < 1e-9
 
 
@@ -150,6 +168,83 @@ def test_constraint_7_binds_only_the_second_block(d, rank_modules):
         assert np.abs(coords - np.vstack([np.eye(6 - d), np.zeros((d, 6 - d))])).max() < 1e-10
         a_r, _, a_e = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
         assert rel_err(T2.T @ (a_r - a_e), T2.T @ b_c) < 1e-10
+
+
+# --- panda_push's own functions at its vertex contact ----------------------------------------
+
+
+@pytest.fixture(scope="module")
+def push_task():
+    return load_task(ROOT / "tasks" / "panda_push.toml"), load(ROOT / "generated" / "panda_push")
+
+
+def _push_state(task, rng):
+    """q near the Panda's ready pose, q_dot, and from Pinocchio: T2 = N (the tip's unit normal
+    force, LWA at the tip, which is the frame origin: [n; 0]), S1 = its numpy null space,
+    Phi^r = J M^-1 J^T and b^r = the frame's acceleration at tau = 0."""
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
+    pin.framesForwardKinematics(model, data, q)
+    n = task.contact.normals[0]
+    R = data.oMf[robot.frame_id].rotation
+    T2 = pin.SE3(np.eye(3), R @ task.contact.positions[0]).act(
+        pin.Force(n, np.zeros(3))).vector
+    J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    pin.computeAllTerms(model, data, q, v)
+    M = np.triu(data.M) + np.triu(data.M, 1).T
+    b_r = J @ pin.aba(model, data, q, v, np.zeros(7))
+    pin.forwardKinematics(model, data, q, v, np.zeros(7))
+    b_r += pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
+                                             pin.LOCAL_WORLD_ALIGNED).vector
+    return null_space(T2[:, None]), T2, J @ np.linalg.solve(M, J.T), b_r
+
+
+def test_push_special_basis_at_the_tip(push_task):
+    """panda_push's ``special_basis`` with Phi^r = J M^-1 J^T from Pinocchio: T1 =
+    Phi^-1 S1 (S1^T Phi^-1 S1)^-1, S2 = Phi T2 (T2^T Phi T2)^-1 (004 Sec. 3.3, numpy), so that
+    [S1 S2]^T [T1 T2] = 1 and (T1 T2)^T Phi (T1 T2) is block diagonal (5). Solves with
+    cond(Phi^r) ~ 1e3 (the Panda's J M^-1 J^T): 1e-11 relative."""
+    task, module = push_task
+    rng = np.random.default_rng(1100)
+    worst = 0.0
+    for _ in range(30):
+        S1, T2, Phi, _ = _push_state(task, rng)
+        out = module["special_basis"](S1=S1, T2=T2, Phi_r=Phi)
+        T1, S2 = out["T1"].reshape(6, 5), out["S2"].reshape(6, 1)
+        PiS1 = np.linalg.solve(Phi, S1)
+        worst = max(worst, rel_err(T1, PiS1 @ np.linalg.inv(S1.T @ PiS1)),
+                    rel_err(S2[:, 0], Phi @ T2 / (T2 @ Phi @ T2)),
+                    rel_err(np.hstack([S1, S2]).T @ np.hstack([T1, T2[:, None]]), np.eye(6)),
+                    float(np.linalg.norm(T1.T @ Phi @ T2)) / np.linalg.norm(Phi))
+    record_error("panda_push", "special basis vs numpy", worst, 30)
+    assert worst < 1e-11
+
+
+def test_push_contact_force_12_matches_the_full_solve(push_task):
+    """panda_push's ``unknown_env_contact`` (9), (10), (12) at the tip, with Phi^r, b^r from
+    Pinocchio, a random f^r and the plates' Phi^e = w w^T / m (rank 1) or a random SPSD one:
+    a^r, f^c equal the direct numpy solve of (1)-(4), and a1^r = T1^T a^r, a2^r = T2^T a^r,
+    f2^c = S2^T f^c with the numpy special basis. KKT of cond ~1e4: 1e-10 relative."""
+    task, module = push_task
+    rng = np.random.default_rng(1200)
+    worst = 0.0
+    for k in range(30):
+        S1, T2, Phi_r, b_r = _push_state(task, rng)
+        plate = list(PLATES.values())[k % 2]
+        Phi_e = plate.Phi_e() if k % 3 else random_spsd(rng, int(rng.integers(0, 7)))
+        f_r, b_e, b_c = (10.0 * rng.standard_normal(6) for _ in range(3))
+        out = module["unknown_env_contact"](S1=S1, T2=T2, Phi_r=Phi_r, b_r=b_r, f_r=f_r,
+                                            Phi_e=Phi_e, b_e=b_e, b_c=b_c)
+        a_r, f_c, _ = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+        PiS1 = np.linalg.solve(Phi_r, S1)
+        T1 = PiS1 @ np.linalg.inv(S1.T @ PiS1)
+        S2 = Phi_r @ T2 / (T2 @ Phi_r @ T2)
+        worst = max(worst, rel_err(out["a_r"], a_r), rel_err(out["f_c"], f_c),
+                    rel_err(out["a1_r"], T1.T @ a_r), rel_err(out["a2_r"], [T2 @ a_r]),
+                    rel_err(out["f2_c"], [S2 @ f_c]))
+    record_error("panda_push", "(9), (10), (12) vs full solve", worst, 30)
+    assert worst < 1e-10
 
 
 # --- closed loop: the Panda pushes on a plate it does not model -------------------------------
@@ -179,13 +274,164 @@ def test_push_closed_loop_obeys_14_and_15_at_every_step(push_runs):
         assert log["force_residual"].max() < 1e-9, name
 
 
-def test_push_motion_channel_is_unaffected_by_the_plate(push_runs):
-    """The motion channel (error in S1 coordinates, T1^T e) decays the same way on both plates
-    and ends near zero, although the plates move differently; the force reaches its target."""
+PUSH_DT, PUSH_KP, PUSH_KD = 1e-3, 400.0, 40.0  # push_scenario's sample time and pose PD
+PUSH_W, PUSH_AMP = 3.0, 0.05  # its desired slide: 5 cm at 3 rad/s
+FORCE_TARGET, FORCE_GAIN = 15.0, 2.0  # u_f = 15 N + 2 s^-1 * integral of (15 N - alpha)
+
+
+def _push_quantities(task, log):
+    """From Pinocchio at the plant's q, v (not the generated model): T2 = [n; 0] (the tip is
+    the frame origin), S1 = null(T2^T), Phi^r = J M^-1 J^T, T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1
+    (004's special basis in numpy), the pose error e = [p_d - p; log3(R_d R^T)], the
+    controller's rate psi = v_d - J v, the log-rate forcing n (e' = psi + n, as for the rod)
+    and the robot's mass along the normal m_r = 1 / (T2^T Phi^r T2)."""
+    robot = task.robot
+    model, data, fid = robot.model, robot.model.createData(), robot.frame_id
+    steps = len(log["t"])
+    T1, e, psi, n_log, m_r = (np.zeros((steps, 6, 5)), np.zeros((steps, 6)),
+                              np.zeros((steps, 6)), np.zeros((steps, 6)), np.zeros(steps))
+    for k in range(steps):
+        pin.computeAllTerms(model, data, log["q"][k], log["v"][k])
+        pin.updateFramePlacements(model, data)
+        oMf = data.oMf[fid]
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        T2 = pin.SE3(np.eye(3), oMf.rotation @ task.contact.positions[0]).act(
+            pin.Force(task.contact.normals[0], np.zeros(3))).vector
+        S1 = null_space(T2[:, None])
+        Phi = J @ np.linalg.solve(data.M, J.T)
+        PiS1 = np.linalg.solve(Phi, S1)
+        T1[k] = PiS1 @ np.linalg.inv(S1.T @ PiS1)
+        E = log["R_d"][k] @ oMf.rotation.T
+        e[k] = np.concatenate([log["p_d"][k] - oMf.translation, pin.log3(E)])
+        theta = J @ log["v"][k]
+        psi[k] = log["v_d"][k] - theta
+        w_d, w = log["v_d"][k][3:], theta[3:]
+        n_log[k, 3:] = pin.Jlog3(E) @ (E.T @ w_d - w) - (w_d - w)
+        m_r[k] = 1.0 / (T2 @ Phi @ T2)
+    return T1, e, psi, n_log, m_r
+
+
+@pytest.fixture(scope="module")
+def push_quantities(push_runs):
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    return {name: _push_quantities(task, log) for name, log in push_runs.items()}
+
+
+def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs,
+                                                                     push_quantities):
+    """004's claim, a1^r = u_m: in S1 coordinates (eps = T1^T e, eta = T1^T psi, T1(q) from
+    Pinocchio on the plant) the PD loop is eps' = eta + f_E, eta' = -k_p eps - k_v eta + f_V
+    with only the basis' own motion as forcing, f_E = T1^T n + T1'^T e, f_V = T1'^T psi (T1'
+    by central differences of the samples); the plate does not enter. The measured eps follows
+    the exact ZOH solution with those forcings held over each sample, on both plates (the
+    light one moves 1 cm), within G_e dE + G_v dV (``zoh_pd_gains``): dV <= J dt^2 / 2 +
+    1.25 (dt / 2) max |f_V(k+1) - f_V(k)| (holding f_V), J = 1.25 max |T1^T j| + |T1| |a_d'|
+    with j the plant's held-torque jerk (``held_torque_jerk``, x 1.25 within a sample as for
+    the rod) and |a_d'| <= w^3 amplitude;
+    dE <= J dt^3 / 6 + 1.25 (dt / 2) max |f_E(k+1) - f_E(k)|."""
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    G_e, G_v = zoh_pd_gains(PUSH_KP, PUSH_KD, PUSH_DT)
+    dt = PUSH_DT
+    for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
+        T1, e, psi, n_log, _ = push_quantities[name]
+        eps = np.einsum("kij,ki->kj", T1, e)
+        T1_dot = np.gradient(T1, dt, axis=0)
+        f_E = np.einsum("kij,ki->kj", T1, n_log) + np.einsum("kij,ki->kj", T1_dot, e)
+        f_V = np.einsum("kij,ki->kj", T1_dot, psi)
+        predicted = zoh_pd_response(eps[0], T1[0].T @ psi[0], PUSH_KP, PUSH_KD, dt, len(eps),
+                                    d=f_V, d_rate=f_E)
+        plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
+                             State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
+                             environment)
+        jerk = held_torque_jerk(plant, log, None)  # the absolute acceleration, as controlled
+        T1_norm = max(float(np.linalg.norm(T, 2)) for T in T1)
+        J = (1.25 * float(np.linalg.norm(np.einsum("kij,ki->kj", T1, jerk), axis=1).max())
+             + T1_norm * PUSH_W ** 3 * PUSH_AMP)
+        change_V = float(np.linalg.norm(np.diff(f_V, axis=0), axis=1).max())
+        change_E = float(np.linalg.norm(np.diff(f_E, axis=0), axis=1).max())
+        dV = J * dt * dt / 2 + 1.25 * dt / 2 * change_V
+        dE = J * dt ** 3 / 6 + 1.25 * dt / 2 * change_E
+        bound = G_e * dE + G_v * dV
+        gap = float(np.linalg.norm(eps - predicted, axis=1).max())
+        peak = float(np.linalg.norm(predicted, axis=1).max())
+        record_error("panda_push", f"{name}: |eps - eps_zoh| / bound", gap / bound, len(eps))
+        record_error("panda_push", f"{name}: |eps - eps_zoh| / peak", gap / peak, len(eps))
+        assert gap <= bound, (name, gap, bound)
     logs = list(push_runs.values())
-    late = logs[0]["t"] > 0.6
-    for log in logs:
-        assert log["motion_channel_error"][late].max() < 2e-4
-        assert np.abs(log["alpha"][late] - 15.0).max() < 1.5  # N, outer integral loop
     assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 1e-3  # the plates do move differently
-    assert np.abs(logs[0]["motion_channel_error"] - logs[1]["motion_channel_error"]).max() < 3e-3
+
+
+def _plate_prediction(environment, m_r, steps, target=FORCE_TARGET, force=True, s0=0.0,
+                      sd0=0.0):
+    """(alpha_k, s_k) predicted by (15) on the plate: f2^c + (Phi22^r)^-1 a2^r = u_f with
+    f2^c = alpha and a2^r = s'' (the tip rides the plate, n = d), so the plate and the robot's
+    mass m_r along the normal move as (m + m_r) s'' + c s' + k s = u_f + F(t) and
+    alpha = u_f - m_r s'': u_f = target + 2 I held over each sample, I += dt (target -
+    alpha_{k-1}) from the second sample on (the scenario's integral), m_r from the plant's q_k;
+    each sample integrated by RK4 in 20 substeps (error ~ (dt/20)^4 w^5, w <= 70 rad/s: 1e-14).
+    ``force=False``, ``target=0`` give the linear part (for the gains)."""
+    m, c, k_s = environment.mass, environment.damping, environment.stiffness
+    s, sd, integral, previous = s0, sd0, 0.0, None
+    alpha, position = np.zeros(steps), np.zeros(steps)
+    h = PUSH_DT / 20
+    for k in range(steps):
+        t = k * PUSH_DT
+        if previous is not None:
+            integral += PUSH_DT * (target - previous)
+        u_f, mass = target + FORCE_GAIN * integral, m + m_r[k]
+
+        def rate(tt, x, u_f=u_f, mass=mass):
+            external = environment.force(tt) if force else 0.0
+            return np.array([x[1], (u_f + external - c * x[1] - k_s * x[0]) / mass])
+
+        x = np.array([s, sd])
+        alpha[k] = u_f - m_r[k] * rate(t, x)[1]
+        position[k] = s
+        previous = alpha[k]
+        for i in range(20):
+            ti = t + i * h
+            k1 = rate(ti, x)
+            k2 = rate(ti + h / 2, x + h / 2 * k1)
+            k3 = rate(ti + h / 2, x + h / 2 * k2)
+            k4 = rate(ti + h, x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        s, sd = x
+    return alpha, position
+
+
+def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs, push_quantities):
+    """The contact force and the plate's motion the environment-independent law (15)
+    predicts, with the plate's own dynamics (``_plate_prediction``), against the plant: alpha
+    and s agree within the effect of (15)'s drift inside a sample. Under the held torque
+    alpha + m_r s'' - u_f = rho(t), rho(t_k) = 0, |rho| <= 1.25 max rho' (t - t_k) (rho' from
+    the plant, ``held_torque_rates``; x 1.25 for its change within a sample), which enters the
+    plate as a force: each sample adds |ds'| <= R dt^2 / (2 M), |ds| <= R dt^3 / (6 M)
+    (M = m + min m_r) and alpha_k deviates by <= G_v |ds'| + G_s |ds| (the l1 gains of the
+    predicted loop from the plate's rate and position, by its linear impulse response). The
+    force settles on the target only through the outer integral; on the light plate it
+    swings from 4.5 N to 20 N and is predicted to the bound."""
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
+        *_, m_r = push_quantities[name]
+        steps = len(log["t"])
+        alpha_pred, s_pred = _plate_prediction(environment, m_r, steps)
+        G_v = float(np.abs(_plate_prediction(environment, m_r, steps, 0.0, False, sd0=1.0)[0])
+                    .sum())
+        G_s = float(np.abs(_plate_prediction(environment, m_r, steps, 0.0, False, s0=1.0)[0])
+                    .sum())
+        plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
+                             State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
+                             environment)
+        # rho' = d/dt (alpha + m_r(q_k) s'') along the plant's flow; rho(t_k) = 0 by (15)
+        drift = held_torque_rates(plant, log,
+                                  lambda k, d, m_r=m_r: d.alpha[0] + m_r[k] * d.s_ddot[0])
+        R = 1.25 * float(np.abs(drift).max())
+        M = environment.mass + float(m_r.min())
+        bound_alpha = G_v * R * PUSH_DT ** 2 / (2 * M) + G_s * R * PUSH_DT ** 3 / (6 * M)
+        gap_alpha = float(np.abs(log["alpha"] - alpha_pred).max())
+        gap_s = float(np.abs(log["s"] - s_pred).max())
+        record_error("panda_push", f"{name}: |alpha - alpha_pred| / bound", gap_alpha / bound_alpha,
+                     steps)
+        record_error("panda_push", f"{name}: |s - s_pred| / max |s|",
+                     gap_s / float(np.abs(log["s"]).max()), steps)
+        assert gap_alpha <= bound_alpha, (name, gap_alpha, bound_alpha)
