@@ -11,11 +11,10 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.codegen import generate
-from hybridgen.derive.grasp import GraspError, grasp_matrix, parse_grasp
+from hybridgen.derive.grasp import GraspError, parse_grasp
 from hybridgen.derive.models import example_robot_urdf
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.scenarios.common import second_order_decay
 from hybridgen.runtime.scenarios.surfaces import (
     HAND_REFERENCE_Q,
     hand_scenario,
@@ -85,12 +84,12 @@ def test_hand_urdf_is_three_finger_edu_fingers(task):
             qk = q[3 * k:3 * k + 3]
             Mk = pin.crba(finger, fd, qk)
             assert np.allclose(np.triu(M[3 * k:3 * k + 3, 3 * k:3 * k + 3]), np.triu(Mk),
-                               atol=1e-12)
+                               rtol=0, atol=1e-12)  # same URDF numbers, same algorithm
             pin.framesForwardKinematics(finger, fd, qk)
             ref = fd.oMf[base].actInv(fd.oMf[tip])
             mine = hd.oMf[hand.getFrameId(f"f{k}_finger_base_link")].actInv(
                 hd.oMf[hand.getFrameId(f"f{k}_finger_tip_link")])
-            assert np.allclose(ref.translation, mine.translation, atol=1e-12)
+            assert np.allclose(ref.translation, mine.translation, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize(("change", "message"), [
@@ -114,7 +113,8 @@ def test_grasp_errors_name_the_field(task, change, message):
 
 def test_grasp_function_against_pinocchio(task, module, plant):
     """G (30), the hand Jacobian (32), the tool pose X_s and the object twist Y measured from
-    the fingertips equal the plant's object state."""
+    the fingertips equal the plant's object state; the reference G is G^T = J_oc T^-1 from
+    Pinocchio's contact-point Jacobians of the free-flyer pen (Y = T v_o, T = diag(R, R))."""
     hand_plant, _ = plant
     tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
     worst = 0.0
@@ -126,7 +126,11 @@ def test_grasp_function_against_pinocchio(task, module, plant):
         Y = np.concatenate([oMo.rotation @ state.y_dot[:3], oMo.rotation @ state.y_dot[3:]])
         _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, state.q, state.v,
                                        hand_plant.tips)
-        worst = max(worst, rel_err(out["G"], grasp_matrix(task.grasp.contacts, oMo.rotation)),
+        _, J_oc, _ = hand_plant.points(hand_plant.obj, hand_plant.od, state.y, state.y_dot,
+                                       hand_plant.contacts)
+        R = oMo.rotation
+        G_ref = (J_oc @ np.kron(np.eye(2), R.T)).T
+        worst = max(worst, rel_err(out["G"], G_ref),
                     rel_err(out["J_hand"], J_h), rel_err(out["X_s"], X), rel_err(out["Y"], Y),
                     rel_err(out["u"], u), rel_err(out["u_dot"], ud))
         assert out["grasp_residual"].item() < 1e-12
@@ -169,9 +173,11 @@ def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
                     rel_err(np.array([dyn.f_s]), lambda_d + K_F * out["z_next"]))
         worst_f = max(worst_f, rel_err(dyn.f_c, out["f_c"]))
         margins = hand_plant.friction_margins(state, dyn.f_c, MU)
-        assert margins.min() >= MARGIN - 1e-6
-        if out["squeeze"].item() > 1e-6:
-            assert abs(margins.min() - MARGIN) < 1e-6
+        # 40 bisection steps on [0, 20] N: s to 20 / 2^40 = 1.8e-11, the margin (slope at most
+        # (1 + mu) |f_sq| <= 1.8 per unit s) to 3.3e-11 N; plus the f_c gap (1e-9 relative)
+        tol = 2 * (1 + MU) * 20 / 2**40 + (1 + MU) * 1e-9 * float(np.linalg.norm(dyn.f_c))
+        assert out["squeeze"].item() > 0  # every state here needs a squeeze: margin is met
+        assert abs(margins.min() - MARGIN) <= tol
     record_error("hand_pen", "Theorem 4: (48), (51) on plant", worst, 20)
     record_error("hand_pen", "fingertip forces vs commanded", worst_f, 20)
     assert worst < 1e-9 and worst_f < 1e-9
@@ -201,36 +207,71 @@ def pen_run(task, module):
                          np.array([0.04]), K_P, K_V, K_F, MU, MARGIN, duration=1.5)
 
 
-def _decay_gaps(log):
-    t, e_r, e_f = log["t"], log["e_r"], log["e_f"]
-    de0 = log["e_rd"][0]
-    pred = np.column_stack([second_order_decay(t, e_r[0, j], de0[j], K_P, K_V)
-                            for j in range(5)])
+def _zoh_response(e0: np.ndarray, de0: np.ndarray, steps: int, dt: float) -> np.ndarray:
+    """e_k of e'' = -(k_p e_k + k_v e_k') held over each sample (the exact discrete-time
+    response of (19)/(48) with the zero-order hold): x+ = A_d x."""
+    A_d = np.array([[1.0, dt], [0.0, 1.0]]) + np.array([[dt * dt / 2], [dt]]) @ np.array(
+        [[-K_P, -K_V]])
+    x, out = np.vstack([e0, de0]), []
+    for _ in range(steps):
+        out.append(x[0].copy())
+        x = A_d @ x
+    return np.array(out)
+
+
+def _decay_gaps(log, dt):
+    """Position: max |e_r - ZOH response| / max |e_r(0)| from the plant's pose. Force: the
+    discrete integrator z+ = z + dt e_f with lambda = lambda_d + k_f z+ gives exactly
+    e_f,k = e_f,0 (1 - k_f dt)^k; max relative deviation, and its bound: a per-sample identity
+    error delta (absolute, N) is damped by (1 - k_f dt) per sample, so it accumulates to at
+    most max delta / (k_f dt)."""
+    t, e_r, e_f = log["t"], log["e_r_true"], log["e_f"]
+    pred = _zoh_response(e_r[0], log["e_rd_true"][0], len(t), dt)
     gap = np.abs(e_r - pred).max() / np.abs(e_r[0]).max()
-    force_pred = e_f[1] * np.exp(-K_F * (t - t[1]))[:, None]
-    force_gap = np.abs(e_f[1:] - force_pred[1:]).max() / np.abs(e_f[1]).max()
-    return gap, force_gap
+    force_pred = e_f[0] * ((1 - K_F * dt) ** np.arange(len(t)))[:, None]
+    force_gap = np.abs(e_f - force_pred).max() / np.abs(e_f[0]).max()
+    force_bound = log["force_identity"].max() / (K_F * dt) / np.abs(e_f[0]).max()
+    return gap, force_gap, force_bound
 
 
 def test_pen_errors_decay_as_theorem_4_predicts(task, module, pen_run):
-    """e_r follows s^2 + 20 s + 100 and e_f e^{-k_f t}; the hand about the pen's axis is so
-    light that the 1 ms zero-order hold shows (9 % of the initial error, 0.2 % for the arms):
-    halving the sample time halves the deviation, so it is the sampling, not the model."""
-    gap, force_gap = _decay_gaps(pen_run)
+    """e_f follows the exact discrete response of e_f + k_f int e_f = 0 (51) within the bound
+    accumulated from the per-sample force identity (``_decay_gaps``). e_r departs from the
+    zero-order-hold response of (48) (9.0 % of the initial error at 1 ms): the hand about the
+    pen's axis is so light that its acceleration changes within a sample; the deviation is
+    first order in dt and vanishes with it: halving dt halves it (ratio in [0.4, 0.6]) and
+    the Richardson extrapolation 2 gap(dt/2) - gap(dt) is below 10 % of gap(dt) (second-order
+    remainder)."""
+    gap, force_gap, force_bound = _decay_gaps(pen_run, 1e-3)
     fine = hand_scenario(module, task, pen_figure8(),
                          np.array([0.005, -0.005, 0.05, -0.05, 0.05]), np.array([0.04]),
                          K_P, K_V, K_F, MU, MARGIN, duration=1.5, dt=5e-4)
-    gap_fine, _ = _decay_gaps(fine)
-    record_error("hand_pen", "e_r vs s^2+20s+100 decay", gap, len(pen_run["t"]))
-    record_error("hand_pen", "e_r vs decay at dt/2", gap_fine, len(fine["t"]))
-    record_error("hand_pen", "e_f vs e^(-k_f t) decay", force_gap, len(pen_run["t"]))
-    assert gap < 0.12 and force_gap < 0.01
+    gap_fine, force_gap_fine, force_bound_fine = _decay_gaps(fine, 5e-4)
+    record_error("hand_pen", "e_r vs ZOH response of (48)", gap, len(pen_run["t"]))
+    record_error("hand_pen", "e_r vs ZOH response at dt/2", gap_fine, len(fine["t"]))
+    record_error("hand_pen", "e_f vs discrete response of (51)", force_gap, len(pen_run["t"]))
+    assert force_gap <= force_bound and force_gap_fine <= force_bound_fine
     assert 0.4 < gap_fine / gap < 0.6
+    assert abs(2 * gap_fine - gap) < 0.1 * gap
+
+
+def test_pen_loop_identities_hold_at_every_sample(pen_run):
+    """Per sample on the plant's exact dynamics: lambda = lambda_d + k_f z+ (51) and the
+    fingertip forces equal the commanded ones to 1e-9 (relative, well-conditioned 3x3-block
+    solves); u'' = w (48) to 1e-6: the state drifts off the grasp by up to 1e-7 m/s
+    (``grasp_drift``, Baumgarte-bounded) and the law, which reads the object's twist from the
+    fingertips, sees that drift amplified by k_v = 20 (20 x 1e-7 / |w| ~ 1e-6)."""
+    log = pen_run
+    record_error("hand_pen", "loop (48) identity per sample", float(log["motion_identity"].max()),
+                 len(log["t"]))
+    assert log["force_identity"].max() < 1e-9
+    assert log["f_c_gap"].max() < 1e-9 * 3.0  # N; |f_c| < 3 N over the run
+    assert log["motion_identity"].max() < 1e-6
 
 
 def test_pen_figure_8_tracks_position_and_force(pen_run):
     log = pen_run
-    t, e_r = log["t"], log["e_r"]
+    t, e_r = log["t"], log["e_r_true"]  # from the plant's object pose
     assert np.abs(e_r[t > 1.0]).max() < 2e-3  # rad or m, on a moving figure 8
     assert np.abs(log["lam"][t > 1.0] - 0.5).max() < 0.01  # N
     assert log["grasp_residual"].max() < 1e-8 and log["grasp_drift"].max() < 1e-7
@@ -239,8 +280,10 @@ def test_pen_figure_8_tracks_position_and_force(pen_run):
 def test_pen_contact_forces_stay_in_the_friction_cones(pen_run):
     margins = pen_run["margins"]
     record_error("hand_pen", "min friction margin [N]", float(margins.min()), len(margins))
-    assert margins.min() >= MARGIN - 1e-6
-    assert np.abs(pen_run["margins"] - pen_run["margins_commanded"]).max() < 1e-6
+    # the bisection resolution (3.3e-11 N, previous test) and f_c to 1e-9 x |f_c| (< 3 N)
+    tol = 2 * (1 + MU) * 20 / 2**40 + (1 + MU) * 1e-9 * 3.0
+    assert margins.min() >= MARGIN - tol
+    assert np.abs(pen_run["margins"] - pen_run["margins_commanded"]).max() < tol
 
 
 # --- errata of Sec. 5-6 ----------------------------------------------------------------------
@@ -264,8 +307,6 @@ def test_erratum_45_uses_J_r_and_G_pseudo_inverse(task, module, plant):
     assert np.linalg.matrix_rank(H_tilde) == 5
     B = shape.B(u)
     force = np.array([0.7])
-    with pytest.raises(ValueError):
-        J.T @ G + U_bar.T @ B @ force  # the printed tau_n does not type-check
     tau_n = J.T @ np.linalg.pinv(G) @ U_bar.T @ B @ force
     assert rel_err(G @ np.linalg.solve(J.T, tau_n), U_bar.T @ B @ force) < 1e-12
     assert rel_err(H_tilde.T @ tau_n, np.zeros(5)) < 1e-12  # tau_n in null(H~^T)

@@ -87,7 +87,8 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
                   duration: float = 2.0, dt: float = 1e-3) -> Log:
     """Start on the surface at u_d(0) + ``u_offset`` at rest, with the integrator at ``z0``;
     track (u_d, lambda_d) with ``cole_control``. Logged per sample: e_r, e_f (the controller's
-    values from the measured state and wrench), the plant's lambda, the surface error
+    values from the measured state and wrench), e_r_true, e_rd_true (from the plant's u, u'),
+    the plant's lambda, the surface error
     |X - phi(u)| of the plant and the instantaneous identities of Theorems 1-2 on the plant's
     exact dynamics: |u'' - (u_d'' + k_v e_r' + k_p e_r)| and |lambda - (lambda_d + k_f z+)|."""
     assert task.surface is not None
@@ -121,6 +122,7 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         e_rd = u_dot_d - out["u_dot"]
         commanded = u_ddot_d + k_v * e_rd + k_p * out["e_r"]
         log.add(t=t, e_r=out["e_r"], e_rd=e_rd, e_f=out["e_f"], lam=dyn.lam, lambda_d=lambda_d,
+                e_r_true=u_d - x.y, e_rd_true=u_dot_d - x.y_dot,
                 surface_error=float(np.linalg.norm(plant.error(x))),
                 u_true=x.y, u_meas=out["u"], residual=out["residual"].item(),
                 motion_identity=float(np.linalg.norm(dyn.u_ddot - commanded)
@@ -155,7 +157,8 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
     """Theorem 4 on ``HandPlant``: the hand of ``task`` moves the grasped object so that its tool
     point follows (u_d, lambda_d) on the plane. ``plant_task`` (default ``task``) gives the
     plant's object, e.g. the real pen while the controller was derived for a massless one.
-    Logged: e_r, e_f, the plant's lambda, commanded and actual friction margins, the squeeze,
+    Logged: e_r, e_f, e_r_true and e_rd_true (from the plant's object pose), the plant's lambda,
+    commanded and actual friction margins, the squeeze,
     the identities (19), (23) on the plant's exact dynamics, and the surface error."""
     assert task.surface is not None and task.grasp is not None
     real = plant_task or task
@@ -202,6 +205,7 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         p_h, J_h, _ = plant.points(plant.hand, plant.hd, x.q, x.v, plant.tips)
         p_c, J_oc, _ = plant.points(plant.obj, plant.od, x.y, x.y_dot, plant.contacts)
         log.add(t=t, e_r=out["e_r"], e_rd=u_dot_d - out["u_dot"], e_f=out["e_f"], lam=dyn.f_s,
+                e_r_true=u_d - u_true, e_rd_true=u_dot_d - ud_true,
                 grasp_drift=float(np.abs(J_h @ x.v - J_oc @ x.y_dot).max()),
                 lambda_d=lambda_d[0], u_true=u_true, u_meas=out["u"],
                 margins=plant.friction_margins(x, dyn.f_c, mu), margins_commanded=out["margins"],
