@@ -8,6 +8,7 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import sympy as sp
 
@@ -235,3 +236,40 @@ def test_gains_outside_the_stability_region_are_refused(modules, gain):
     with pytest.raises(StatusError) as err:
         modules["ur5_sphere"]["cole_control"].batch(**batch)
     assert err.value.status == -6
+
+
+def pinocchio_dynamics(model, frame: str, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """M, h, g, oMf, J, J_dot_q_dot (LOCAL_WORLD_ALIGNED) from Pinocchio's own algorithms."""
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    h = pin.nonLinearEffects(model, data, q, v)
+    g = pin.computeGeneralizedGravity(model, data, q)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.updateFramePlacements(model, data)
+    pin.computeJointJacobians(model, data, q)
+    J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+    return {"M": M, "h": h, "g": g, "oMf": data.oMf[fid].homogeneous, "J": J,
+            "J_dot_q_dot": a}
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_dynamics_function_matches_pinocchio(name, tasks, modules):
+    """The generated ``dynamics`` (M, h, g, oMf, J, J' q') equals Pinocchio at 20 seeded random
+    states; 1e-12 relative: the same rigid-body algebra in another operation order."""
+    task = tasks[name]
+    model = task.robot.model
+    rng = np.random.default_rng(7)
+    worst: dict[str, float] = {}
+    for _ in range(20):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.standard_normal(model.nv)
+        out = modules[name]["dynamics"](q=q, q_dot=v)
+        ref = pinocchio_dynamics(model, task.robot.frame, q, v)
+        for key, value in ref.items():
+            worst[key] = max(worst.get(key, 0.0), rel_err(out[key], value))
+    for key, err in worst.items():
+        record_error(name, f"dynamics vs Pinocchio: {key}", err, 20)
+    assert max(worst.values()) <= 1e-12, worst

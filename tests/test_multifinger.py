@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_constraint_surface import pinocchio_dynamics
 
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.grasp import GraspError, parse_grasp
@@ -343,3 +344,21 @@ def test_erratum_41_42_drop_velocity_product_terms(task, plant):
                                for c in task.grasp.contacts])
     assert np.abs(drift).max() > 1e-3
     assert rel_err(drift, expected) < 1e-10
+
+
+def test_dynamics_function_matches_pinocchio(task, module):
+    """The generated hand ``dynamics`` (M, h, g, oMf, J, J' q' at the first fingertip) equals
+    Pinocchio at 20 seeded random states; 1e-12 relative: the same algebra reordered."""
+    model = task.robot.model
+    rng = np.random.default_rng(8)
+    worst: dict[str, float] = {}
+    for _ in range(20):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.standard_normal(model.nv)
+        out = module["dynamics"](q=q, q_dot=v)
+        ref = pinocchio_dynamics(model, task.robot.frame, q, v)
+        for key, value in ref.items():
+            worst[key] = max(worst.get(key, 0.0), rel_err(out[key], value))
+    for key, err in worst.items():
+        record_error("hand_pen", f"dynamics vs Pinocchio: {key}", err, 20)
+    assert max(worst.values()) <= 1e-12, worst
