@@ -66,6 +66,16 @@ def _states(task, rng, count, spread=0.1):
     return plant, out
 
 
+def _lam(module, s: State, mu: np.ndarray) -> np.ndarray:
+    """lambda in the controller's basis B (the generated ``surface``): B^+ mu, with mu the
+    plant's multiplier (the plant's own B is the SVD null space of J_r^T); asserts mu lies in
+    range(B), i.e. the generated B spans null(J_r^T), to 1e-10 relative (KKT solve)."""
+    B = module["surface"](u=s.y, u_dot=s.y_dot)["B"].reshape(len(mu), -1)
+    lam = np.linalg.lstsq(B, mu, rcond=None)[0]
+    assert rel_err(B @ lam, mu) < 1e-10
+    return lam
+
+
 @pytest.mark.parametrize("name", list(EXAMPLES))
 def test_surface_function_matches_sympy(name, tasks, modules):
     task, module = tasks[name], modules[name]
@@ -116,7 +126,8 @@ def test_surface_dynamics_15_matches_the_plant(name, tasks, modules):
         tau = 20 * rng.standard_normal(task.robot.nv)
         out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.y, u_dot=s.y_dot, tau=tau)
         dyn = plant.solve(s, tau, stabilize=False)
-        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot), rel_err(out["lambda"], dyn.lam))
+        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot),
+                    rel_err(out["lambda"], _lam(module, s, dyn.mu)))
     record_error(name, "(15) u_ddot, lambda vs plant", worst, 30)
     assert worst < 1e-9
 
@@ -144,10 +155,10 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
         dyn = plant.solve(s, out["tau"], stabilize=False)
         commanded = u_ddot_d + gains["k_v"] * (u_dot_d - s.y_dot) + gains["k_p"] * (u_d - s.y)
         worst = max(worst, rel_err(dyn.u_ddot, commanded),
-                    rel_err(dyn.lam, lambda_d + gains["k_f"] * out["z_next"]))
+                    rel_err(_lam(module, s, dyn.mu), lambda_d + gains["k_f"] * out["z_next"]))
         # lambda from the measured wrench: B^+ P^T f_meas (the generalized force dual to X)
         _, _, _, P_T = plant.kinematics(s.q, s.v)
-        B = plant.B(s.y)
+        B = module["surface"](u=s.y, u_dot=s.y_dot)["B"].reshape(len(P_T), -1)
         assert rel_err(out["lambda"], np.linalg.lstsq(B, P_T @ f_meas, rcond=None)[0]) < 1e-9
     record_error(name, "Theorem 3: (19), (23) on plant", worst, 30)
     assert worst < 1e-9

@@ -27,28 +27,65 @@ Sample = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # u_d, u_d', u_d
 Trajectory = Callable[[float], Sample]
 
 
+def _affine_inverse(phi: sp.Matrix, u: tuple[sp.Symbol, ...], X: tuple[sp.Symbol, ...]
+                    ) -> list[sp.Expr] | None:
+    """u_j = (X_i - c) / a where a component phi_i = a u_j + c has a, c free of u."""
+    out = []
+    for uj in u:
+        for i, expr in enumerate(phi):
+            a = sp.diff(expr, uj)
+            rest = sp.expand(expr - a * uj)
+            if a != 0 and not (a.free_symbols | rest.free_symbols) & set(u):
+                out.append((X[i] - rest) / a)
+                break
+        else:
+            return None
+    return out
+
+
 def numeric_surface(spec: SurfaceSpec) -> Surface:
-    """phi, J_r, J_r_dot u_dot, B and the closed-form inverse of ``spec`` as numpy callables."""
-    u = spec.u
-    ud = tuple(sp.Symbol(f"ud_{s.name}", real=True) for s in u)
-    J_r_dot_u_dot = sum((sp.diff(spec.J_r, uj) * udj for uj, udj in zip(u, ud, strict=True)),
-                        sp.zeros(*spec.J_r.shape)) * sp.Matrix(ud)
-    phi = sp.lambdify(u, spec.phi, "numpy")
-    J_r = sp.lambdify(u, spec.J_r, "numpy")
+    """The plant's surface from the task file's own ``[surface]`` table (``spec.source``), not
+    from derive's results: phi parsed by sympy with the constants substituted, J_r and
+    J_r_dot u_dot by sympy differentiation here, B the task's normals normalised in numpy (or
+    None: the plant's SVD null space of J_r^T) and the closed-form inverse where each parameter
+    appears alone and affinely in a component of phi."""
+    table = spec.source
+    names = list(table["parameters"])
+    u = tuple(sp.Symbol(n, real=True) for n in names)
+    values = {k: sp.Float(v) for k, v in dict(table.get("constants", {})).items()}
+    local = {n: s for n, s in zip(names, u, strict=True)}
+
+    def parse(text: Any) -> sp.Expr:
+        return sp.sympify(text, locals=local, convert_xor=True).subs(values)
+
+    phi_expr = sp.Matrix([parse(e) for e in table["phi"]])
+    J_r_expr = phi_expr.jacobian(sp.Matrix(u))
+    ud = tuple(sp.Symbol(f"ud_{n}", real=True) for n in names)
+    J_r_dot_u_dot = (J_r_expr * sp.Matrix(ud)).jacobian(sp.Matrix(u)) * sp.Matrix(ud)
+    m, r = phi_expr.shape[0], len(u)
+    X = tuple(sp.Symbol(f"X{i}", real=True) for i in range(m))
+    phi = sp.lambdify(u, phi_expr, "numpy")
+    J_r = sp.lambdify(u, J_r_expr, "numpy")
     Jr_dot_ud = sp.lambdify(u + ud, J_r_dot_u_dot, "numpy")
-    B = sp.lambdify(u, spec.B, "numpy") if spec.B is not None else None
-    inverse = (sp.lambdify(spec.X, sp.Matrix(spec.inverse), "numpy")
-               if spec.inverse is not None else None)
-    m, r = spec.m, spec.r
+    normals = table.get("normals")
+    B = None
+    if isinstance(normals, list):
+        B = sp.lambdify(u, sp.Matrix([[parse(e) for e in col] for col in normals]).T, "numpy")
+    inverse_expr = _affine_inverse(phi_expr, u, X)
+    inverse = sp.lambdify(X, sp.Matrix(inverse_expr), "numpy") if inverse_expr else None
 
     def vector(f: Callable[..., Any]) -> Callable[..., np.ndarray]:
         return lambda *args: np.asarray(f(*np.concatenate(args)), dtype=float).reshape(-1)
 
+    def unit_B(x: np.ndarray) -> np.ndarray:
+        assert B is not None
+        b = np.asarray(B(*x), dtype=float).reshape(m, -1)
+        return b / np.linalg.norm(b, axis=0)
+
     return Surface(
         spec.space, m, r, vector(phi),
         lambda x: np.asarray(J_r(*x), dtype=float).reshape(m, r), vector(Jr_dot_ud),
-        None if B is None else (lambda x: np.asarray(B(*x), dtype=float).reshape(m, -1)),
-        None if inverse is None else vector(inverse))
+        None if B is None else unit_B, None if inverse is None else vector(inverse))
 
 
 def peg_trajectory(t: float) -> Sample:
@@ -96,7 +133,7 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
     u0 = trajectory(0.0)[0] + u_offset
     q0 = plant.place(u0, q_ref)
     state0 = State(q0, np.zeros(task.robot.nv), u0, np.zeros(task.surface.r))
-    fn = module["cole_control"]
+    fn, surface_fn = module["cole_control"], module["surface"]
     gauss_newton = "u_guess" in [p.name for p in fn.inputs]
     log = Log()
     z = np.asarray(z0, dtype=float).copy()
@@ -110,7 +147,8 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
             f_meas = last["wrench"]
         else:  # at rest before t = 0, holding lambda_d + k_f z0
             _, _, _, P_T = plant.kinematics(x.q, x.v)
-            f_meas = np.linalg.solve(P_T, plant.B(x.y) @ (lambda_d + k_f * z))
+            B_0 = surface_fn(u=x.y, u_dot=x.y_dot)["B"].reshape(len(P_T), -1)
+            f_meas = np.linalg.solve(P_T, B_0 @ (lambda_d + k_f * z))
         extra = {"u_guess": u_prev} if gauss_newton else {}
         out = fn(q=x.q, q_dot=x.v, **extra, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
                  lambda_d=lambda_d,
@@ -119,15 +157,20 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         z, u_prev = out["z_next"], out["u"]
         dyn = plant.solve(x, out["tau"], stabilize=False)
         last["wrench"] = dyn.wrench
+        # lambda in the controller's basis (the generated surface's B); the plant's is its own
+        B_c = surface_fn(u=x.y, u_dot=x.y_dot)["B"].reshape(len(dyn.mu), -1)
+        lam = np.linalg.lstsq(B_c, dyn.mu, rcond=None)[0]
         e_rd = u_dot_d - out["u_dot"]
         commanded = u_ddot_d + k_v * e_rd + k_p * out["e_r"]
-        log.add(t=t, e_r=out["e_r"], e_rd=e_rd, e_f=out["e_f"], lam=dyn.lam, lambda_d=lambda_d,
+        log.add(t=t, e_r=out["e_r"], e_rd=e_rd, e_f=out["e_f"], lam=lam, lambda_d=lambda_d,
+                normal_gap=float(np.linalg.norm(B_c @ lam - dyn.mu)
+                                 / max(1.0, float(np.linalg.norm(dyn.mu)))),
                 e_r_true=u_d - x.y, e_rd_true=u_dot_d - x.y_dot,
                 surface_error=float(np.linalg.norm(plant.error(x))),
                 u_true=x.y, u_meas=out["u"], residual=out["residual"].item(),
                 motion_identity=float(np.linalg.norm(dyn.u_ddot - commanded)
                                       / max(1.0, float(np.linalg.norm(commanded)))),
-                force_identity=float(np.linalg.norm(dyn.lam - (lambda_d + k_f * z))
+                force_identity=float(np.linalg.norm(lam - (lambda_d + k_f * z))
                                      / max(1.0, float(np.linalg.norm(lambda_d)))))
         return out["tau"]
 
