@@ -10,13 +10,11 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-import sympy as sp
 
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.surfaces import parse_surface
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
-from hybridgen.runtime.scenarios.common import second_order_decay
 from hybridgen.runtime.scenarios.surfaces import (
     cole_scenario,
     figure8_trajectory,
@@ -77,29 +75,45 @@ def _lam(module, s: State, mu: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("name", list(EXAMPLES))
-def test_surface_function_matches_sympy(name, tasks, modules):
+def test_surface_function_matches_the_task_phi(name, tasks, modules):
+    """The generated ``surface`` against references built from the task file's phi strings
+    (sympy in the plant-side ``numeric_surface``, nothing of derive/surfaces.py): phi and J_r
+    to 1e-13 relative (the same expressions, other operation order); J_r also against central
+    differences of phi, and J_r' u' against central differences of J_r (step 1e-6: truncation
+    1e-12 x the third derivative, roundoff 1e-16 / 1e-6 = 1e-10 relative; bound 1e-7);
+    J_r^T B = 0 and unit columns to 1e-12 (exact algebra); B = the task's normals normalised
+    (1e-13) where the task gives them."""
     task, module = tasks[name], modules[name]
     spec = task.surface
-    f_phi = sp.lambdify(spec.u, spec.phi, "numpy")
-    f_Jr = sp.lambdify(spec.u, spec.J_r, "numpy")
+    ref = numeric_surface(spec)
     rng = np.random.default_rng(1)
     worst = 0.0
+    eps = 1e-6
     for _ in range(50):
         u = EXAMPLES[name][1] + 0.1 * rng.standard_normal(spec.r)
         ud = rng.standard_normal(spec.r)
         out = module["surface"](u=u, u_dot=ud)
         Jr = out["J_r"].reshape(spec.m, spec.r)
         B = out["B"].reshape(spec.m, spec.m - spec.r)
-        eps = 1e-6
-        Jr_p = np.asarray(f_Jr(*(u + eps * ud)), float).reshape(Jr.shape)
-        Jr_m = np.asarray(f_Jr(*(u - eps * ud)), float).reshape(Jr.shape)
-        worst = max(worst, rel_err(out["phi"], np.asarray(f_phi(*u), float).ravel()),
-                    rel_err(Jr, np.asarray(f_Jr(*u), float).reshape(Jr.shape)))
-        assert rel_err(out["J_r_dot_u_dot"], (Jr_p - Jr_m) @ ud / (2 * eps)) < 1e-7
-        assert np.abs(Jr.T @ B).max() < 1e-12
-        assert np.allclose(np.linalg.norm(B, axis=0), 1.0, atol=1e-12)
-    record_error(name, "phi, J_r vs sympy", worst, 50)
+        Jr_fd = np.column_stack([(ref.phi(u + eps * e) - ref.phi(u - eps * e)) / (2 * eps)
+                                 for e in np.eye(spec.r)])
+        Jr_dot = (ref.J_r(u + eps * ud) - ref.J_r(u - eps * ud)) / (2 * eps)
+        worst = max(worst, rel_err(out["phi"], ref.phi(u)), rel_err(Jr, ref.J_r(u)))
+        assert rel_err(Jr, Jr_fd) < 1e-7
+        assert rel_err(out["J_r_dot_u_dot"], Jr_dot @ ud) < 1e-7
+        assert np.abs(ref.J_r(u).T @ B).max() < 1e-12
+        assert np.allclose(np.linalg.norm(B, axis=0), 1.0, rtol=0, atol=1e-12)
+        if ref.B is not None:  # the task gives its normals (all but the peg)
+            assert rel_err(B, ref.B(u)) < 1e-13
+    record_error(name, "phi, J_r vs the task's phi (sympy)", worst, 50)
     assert worst < 1e-13
+
+
+def test_peg_B_is_the_papers_example_1():
+    """Example 1 gives no normals: B = [e_x e_y] (sympy's null space of J_r^T = e_z^T)."""
+    module = load(ROOT / "generated" / "cartesian3_peg")
+    B = module["surface"](u=np.array([0.2]), u_dot=np.array([0.1]))["B"].reshape(3, 2)
+    assert np.array_equal(B, np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]))
 
 
 @pytest.mark.parametrize("name", list(EXAMPLES))
@@ -193,25 +207,44 @@ def runs(tasks, modules):
             for name, (traj, offset, z0) in RUNS.items()}
 
 
+def _zoh_response(e0: np.ndarray, de0: np.ndarray, steps: int, dt: float) -> np.ndarray:
+    """e_k of e'' = -(k_p e_k + k_v e_k') held over each sample: the exact discrete-time
+    (zero-order-hold) response of (19), x+ = A_d x."""
+    A_d = np.array([[1.0, dt], [0.0, 1.0]]) + np.array([[dt * dt / 2], [dt]]) @ np.array(
+        [[-K_P, -K_V]])
+    x, out = np.vstack([e0, de0]), []
+    for _ in range(steps):
+        out.append(x[0].copy())
+        x = A_d @ x
+    return np.array(out)
+
+
 @pytest.mark.parametrize("name", list(RUNS))
 def test_examples_decay_as_theorems_1_and_2_predict(name, runs):
-    """e_r follows e'' + k_v e' + k_p e = 0 from its initial value and rate (roots of
-    s^2 + 20 s + 100: a double root at -10) and e_f decays as e^{-k_f t} (1 + k_f / s = 0),
-    up to the 1 ms zero-order hold."""
-    log = runs[name]
-    t, e_r, e_f = log["t"], log["e_r"], log["e_f"]
-    de0 = log["e_rd"][0]
-    pred = np.column_stack([second_order_decay(t, e_r[0, j], de0[j], K_P, K_V)
-                            for j in range(e_r.shape[1])])
+    """e_r (from the plant's u, u') against the zero-order-hold response of (19) and the
+    plant's e_f against the exact discrete response e_f,k = e_f,0 (1 - k_f dt)^k of (23) with
+    z+ = z + dt e_f. The sensor reads the previous sample's wrench: e_f,k = (1 - k_f dt)
+    e_f,k-1 - k_f dt s_k + d_k with s_k the sensor gap (nonzero where B turns: the sphere) and
+    d_k the per-sample identity error, so the deviation is at most max|s| + max|d| / (k_f dt).
+    The position deviation, relative to the initial error and rate (|e| + |e'| / 10 s), is
+    below 1 %: (19) holds at the sampling instants, the plant's u'' drifts within a sample."""
+    log, dt = runs[name], 1e-3
+    t, e_r, e_f = log["t"], log["e_r_true"], log["e_f_true"]
+    de0 = log["e_rd_true"][0]
+    pred = _zoh_response(e_r[0], de0, len(t), dt)
     scale = np.abs(e_r[0]).max() + np.abs(de0).max() / 10
     position_gap = np.abs(e_r - pred).max() / scale
-    force_pred = e_f[1] * np.exp(-K_F * (t - t[1]))[:, None]
-    force_gap = np.abs(e_f[1:] - force_pred[1:]).max() / np.abs(e_f[1]).max()
-    record_error(name, "e_r vs s^2+20s+100 decay", position_gap, len(t))
-    record_error(name, "e_f vs e^(-k_f t) decay", force_gap, len(t))
-    assert position_gap < 0.02 and force_gap < 0.01
+    force_pred = e_f[0] * ((1 - K_F * dt) ** np.arange(len(t)))[:, None]
+    force_gap = np.linalg.norm(e_f - force_pred, axis=1).max() / np.linalg.norm(e_f[0])
+    identity = log["force_identity"].max() * max(1.0, np.linalg.norm(log["lambda_d"], axis=1).max())
+    force_bound = (log["sensor_gap"].max() + identity / (K_F * dt)) / np.linalg.norm(e_f[0])
+    record_error(name, "e_r vs ZOH response of (19)", position_gap, len(t))
+    record_error(name, "e_f vs discrete response of (23)", force_gap, len(t))
+    record_error(name, "e_f: derived bound on that", force_bound, len(t))
+    assert force_gap <= force_bound
+    assert position_gap < 0.01
     assert log["motion_identity"].max() < 1e-9 and log["force_identity"].max() < 1e-9
-    assert np.abs(e_r[t > 1.0]).max() < 1e-4 * max(1.0, scale * 100)
+    assert log["normal_gap"].max() < 1e-10  # the generated B spans the plant's normals
     assert log["surface_error"].max() < 1e-8  # the plant stays on the surface
 
 

@@ -124,8 +124,10 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
                   duration: float = 2.0, dt: float = 1e-3) -> Log:
     """Start on the surface at u_d(0) + ``u_offset`` at rest, with the integrator at ``z0``;
     track (u_d, lambda_d) with ``cole_control``. Logged per sample: e_r, e_f (the controller's
-    values from the measured state and wrench), e_r_true, e_rd_true (from the plant's u, u'),
-    the plant's lambda, the surface error
+    values from the measured state and wrench), e_r_true, e_rd_true, e_f_true (from the plant's
+    u, u', lambda), sensor_gap (|lambda from the previous sample's wrench in this sample's
+    basis - the previous plant lambda|: the delayed sensor on a moving surface), the plant's
+    lambda, the surface error
     |X - phi(u)| of the plant and the instantaneous identities of Theorems 1-2 on the plant's
     exact dynamics: |u'' - (u_d'' + k_v e_r' + k_p e_r)| and |lambda - (lambda_d + k_f z+)|."""
     assert task.surface is not None
@@ -139,6 +141,7 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
     z = np.asarray(z0, dtype=float).copy()
     last: dict[str, Any] = {}
     u_prev = u0.copy()
+    z0 = z.copy()
 
     def controller(t: float, x: State) -> np.ndarray:
         nonlocal z, u_prev
@@ -162,7 +165,10 @@ def cole_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
         lam = np.linalg.lstsq(B_c, dyn.mu, rcond=None)[0]
         e_rd = u_dot_d - out["u_dot"]
         commanded = u_ddot_d + k_v * e_rd + k_p * out["e_r"]
+        sensor_gap = float(np.linalg.norm(out["lambda"] - last.get("lam", lambda_d + k_f * z0)))
+        last["lam"] = lam
         log.add(t=t, e_r=out["e_r"], e_rd=e_rd, e_f=out["e_f"], lam=lam, lambda_d=lambda_d,
+                e_f_true=lambda_d - lam, sensor_gap=sensor_gap,
                 normal_gap=float(np.linalg.norm(B_c @ lam - dyn.mu)
                                  / max(1.0, float(np.linalg.norm(dyn.mu)))),
                 e_r_true=u_d - x.y, e_rd_true=u_dot_d - x.y_dot,
