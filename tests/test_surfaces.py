@@ -8,6 +8,7 @@ import pytest
 import sympy as sp
 
 from hybridgen.derive.surfaces import SurfaceError, parse_surface
+from hybridgen.runtime.scenarios.surfaces import figure8_trajectory
 
 SPHERE = {
     "space": "pose", "parameters": ["alpha", "theta", "psi"], "constants": {"r": 0.15},
@@ -32,8 +33,9 @@ def test_plane_normal_from_the_null_space():
     spec = parse_surface(PLANE)
     a, b = 0.3, 0.2
     B = np.array(spec.B, dtype=float).ravel()
-    assert np.allclose(np.abs(B), np.abs(np.array([-a, 1, -b, 0, 0, 0])) / np.sqrt(1 + a * a
-                                                                                  + b * b))
+    n = np.array([-a, 1, -b, 0, 0, 0]) / np.sqrt(1 + a * a + b * b)
+    # +-n: sympy's exact null space in floats (the sign is sympy's choice)
+    assert min(np.abs(B - n).max(), np.abs(B + n).max()) <= 1e-15
     assert [str(e) for e in spec.inverse] == ["X0", "X2", "X3", "X4", "X5"]
 
 
@@ -112,9 +114,24 @@ def _crossings(x: np.ndarray, y: np.ndarray) -> int:
 
 
 def test_erratum_printed_figure_8_is_an_ellipse():
+    """The printed u_d (cos t / 2, sin t) is a simple closed curve; the scenario's
+    ``figure8_trajectory`` crosses itself once (a figure 8) and its u_d', u_d'' are the
+    derivatives of its u_d (central differences, step 1e-5: error 1e-10 x |u_d'''| plus
+    roundoff 1e-16 / 1e-5; bound 1e-8 relative)."""
     t = np.linspace(0.001, 2 * np.pi + 0.001, 700)
     assert _crossings(np.cos(t) / 2, np.sin(t)) == 0  # printed u_d: a simple closed curve
-    assert _crossings(np.sin(2 * t) / 2, np.sin(t)) == 1  # a figure 8 crosses itself once
+    u_ref = np.array([0.4, 0.25, 1.5, -0.2, 2.7])
+    traj = figure8_trajectory(u_ref, size=0.1, omega=1.0)
+    u = np.array([traj(float(tk))[0] for tk in t])
+    assert _crossings(u[:, 0], u[:, 1]) == 1
+    assert np.array_equal(u[:, 2:], np.broadcast_to(u_ref[2:], (len(t), 3)))  # angles held
+    eps = 1e-5
+    for tk in (0.3, 1.7, 4.0):
+        _, ud, udd, lam = traj(tk)
+        up, um = traj(tk + eps), traj(tk - eps)
+        assert np.linalg.norm((up[0] - um[0]) / (2 * eps) - ud) <= 1e-8 * np.linalg.norm(ud)
+        assert np.linalg.norm((up[1] - um[1]) / (2 * eps) - udd) <= 1e-8 * np.linalg.norm(udd)
+        assert np.array_equal(lam, [1.0])
 
 
 # --- configuration errors ------------------------------------------------------------------
