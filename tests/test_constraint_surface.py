@@ -64,11 +64,13 @@ def _states(task, rng, count, spread=0.1):
     return plant, out
 
 
-def _lam(module, s: State, mu: np.ndarray) -> np.ndarray:
+def _lam(module, s: State, mu: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
     """lambda in the controller's basis B (the generated ``surface``): B^+ mu, with mu the
     plant's multiplier (the plant's own B is the SVD null space of J_r^T); asserts mu lies in
-    range(B), i.e. the generated B spans null(J_r^T), to 1e-10 relative (KKT solve)."""
-    B = module["surface"](u=s.y, u_dot=s.y_dot)["B"].reshape(len(mu), -1)
+    range(B), i.e. the generated B spans null(J_r^T), to 1e-10 relative (KKT solve). ``u``:
+    where to take B (default the plant's u; the controller's own measured u where B depends on
+    it discontinuously, see the Householder test)."""
+    B = module["surface"](u=s.y if u is None else u, u_dot=s.y_dot)["B"].reshape(len(mu), -1)
     lam = np.linalg.lstsq(B, mu, rcond=None)[0]
     assert rel_err(B @ lam, mu) < 1e-10
     return lam
@@ -317,3 +319,69 @@ def test_dynamics_function_matches_pinocchio(name, tasks, modules):
     for key, err in worst.items():
         record_error(name, f"dynamics vs Pinocchio: {key}", err, 20)
     assert max(worst.values()) <= 1e-12, worst
+
+
+# --- a surface without a closed-form normal: B by Householder in the generated code ---------
+
+
+def test_numeric_B_surface_householder_against_the_sphere_normals_and_the_plant():
+    """tasks/ur5_sphere_numeric.toml (the sphere, no normals: sympy's null space divides by
+    tan(theta), infinite at theta = 0, so the generated code builds B by Householder). At
+    random states, theta = 0 among them: J_r^T B = 0 against the task's phi (sympy, plant
+    side) and B^T B = I to 1e-12 (exact algebra, orthogonal reflections); range(B) equals the
+    range of the hand-derived normals of tasks/ur5_sphere.toml (projectors to 1e-12); on the
+    plant (SVD null space), (15) and Theorem 3's (19), (23) to 1e-9 as for the other tasks,
+    lambda in the basis B at the controller's measured u."""
+    task = load_task(ROOT / "tasks" / "ur5_sphere_numeric.toml")
+    closed = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    module = load(ROOT / "generated" / "ur5_sphere_numeric")
+    assert task.surface.B is None  # the path under test
+    ref, normals = numeric_surface(task.surface), numeric_surface(closed.surface)
+    plant = SurfacePlant(task.robot.model, task.robot.frame, ref)
+    rng = np.random.default_rng(9)
+    worst = 0.0
+    for k in range(20):
+        u = 0.1 * rng.standard_normal(3)
+        u[1] = 0.0 if k < 3 else u[1]  # theta = 0: where sympy's closed form is infinite
+        ud = rng.standard_normal(3)
+        B = module["surface"](u=u, u_dot=ud)["B"].reshape(6, 3)
+        assert np.abs(ref.J_r(u).T @ B).max() <= 1e-12
+        assert np.abs(B.T @ B - np.eye(3)).max() <= 1e-12
+        N = normals.B(u)
+        P_ref = N @ np.linalg.solve(N.T @ N, N.T)
+        assert np.abs(B @ B.T - P_ref).max() <= 1e-12
+        q = plant.place(u, UR5_SPHERE_Q)
+        _, J_A, _, _ = plant.kinematics(q, np.zeros(6))
+        s = State(q, np.linalg.solve(J_A, ref.J_r(u) @ ud), u, ud)
+        tau = 20 * rng.standard_normal(6)
+        out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.y, u_dot=s.y_dot, tau=tau)
+        dyn = plant.solve(s, tau, stabilize=False)
+        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot),
+                    rel_err(out["lambda"], _lam(module, s, dyn.mu)))
+        u_d, u_dot_d, u_ddot_d = (u + 0.05 * rng.standard_normal(3), rng.standard_normal(3),
+                                  rng.standard_normal(3))
+        lambda_d, z = rng.standard_normal(3), rng.standard_normal(3)
+        ctl = module["cole_control"](q=s.q, q_dot=s.v, u_d=u_d, u_dot_d=u_dot_d,
+                                     u_ddot_d=u_ddot_d, lambda_d=lambda_d,
+                                     f_meas=10 * rng.standard_normal(6), z=z,
+                                     k_p=np.array([K_P]), k_v=np.array([K_V]),
+                                     k_f=np.array([K_F]), dt=np.array([1e-3]))
+        dyn = plant.solve(s, ctl["tau"], stabilize=False)
+        w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
+        worst = max(worst, rel_err(dyn.u_ddot, w),
+                    rel_err(_lam(module, s, dyn.mu, ctl["u"]), lambda_d + K_F * ctl["z_next"]))
+    record_error("ur5_sphere_numeric", "Householder B: (15), (19), (23) on plant", worst, 20)
+    assert worst < 1e-9
+
+
+@pytest.mark.xfail(strict=True, reason="derive/linalg.py householder_complement picks each "
+                   "reflection's sign from sign(x): on the sphere two columns of B flip as "
+                   "theta crosses 0, so lambda_d names other forces on either side (a basis "
+                   "that is not continuous in u)")
+def test_numeric_B_is_continuous_across_theta_zero():
+    """B(u) of a surface must be continuous for lambda_d to mean one force along a path: at
+    theta = +-1e-16 the generated Householder B must agree to 1e-12."""
+    module = load(ROOT / "generated" / "ur5_sphere_numeric")
+    B = [module["surface"](u=np.array([0.02, th, 0.01]), u_dot=np.zeros(3))["B"]
+         for th in (1e-16, -1e-16)]
+    assert np.abs(B[0] - B[1]).max() <= 1e-12
