@@ -16,7 +16,7 @@ from hybridgen.derive.proofs.cole import (
     circle,
     consistency,
     generic_2,
-    kkt_determinant,
+    kkt_matrix,
     line,
     planar_2r,
     theorem3,
@@ -48,10 +48,10 @@ def test_theorem_3_law_24_on_the_lagrange_plant_gives_19_and_23(case):
 def test_the_plant_solution_is_unique(case):
     """det of the plant's linear system in (q'', u'', mu) is not identically zero (nonzero at
     a generic point), so the rows above fix (u'', lambda): (19) and (23) follow."""
-    det = kkt_determinant(*_case(case))
-    point = {s: sp.Rational(3 + i, 7 + 2 * i) for i, s in enumerate(sorted(det.free_symbols,
-                                                                            key=str))}
-    assert det.subs(point) != 0
+    A = kkt_matrix(*_case(case))
+    point = {s: sp.Rational(3 + i, 7 + 2 * i) for i, s in enumerate(sorted(A.free_symbols,
+                                                                          key=str))}
+    assert sp.simplify(A.subs(point).det()) != 0
 
 
 @pytest.mark.parametrize(("case", "perturb"), [

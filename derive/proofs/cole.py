@@ -186,7 +186,7 @@ def theorem3(robot: Robot2, surface: Surface, perturb: str | None = None
     """The plant's rows A x - b at the claimed solution x = (q'', u'' = u_d'' + k_v e_r' +
     k_p e_r, mu = B (lambda_d + k_f I)) under tau of (24), q'' from the constraint rows
     (J q'' = J_r u'' + J_r' u' - J' q'). Each must vanish identically; with A nonsingular
-    (``kkt_determinant`` not identically zero) the plant's unique (u'', lambda) is then the
+    (det ``kkt_matrix`` not identically zero) the plant's unique (u'', lambda) is then the
     claimed one: (19) and (23). Keys: "robot" (Lagrange rows), "frictionless" (J_r^T mu),
     "constraint"."""
     n, r, k = robot.q.shape[0], surface.u.shape[0], surface.B.shape[1]
@@ -224,13 +224,13 @@ def trig_remainder(e: sp.Expr) -> sp.Expr:
     return numerator.rem([ring.from_expr(r) for r in relations]).as_expr()
 
 
-def kkt_determinant(robot: Robot2, surface: Surface) -> sp.Expr:
-    """det A of the plant's linear system in (q'', u'', mu)."""
+def kkt_matrix(robot: Robot2, surface: Surface) -> sp.Matrix:
+    """A of the plant's linear system in (q'', u'', mu)."""
     n, r, m = robot.q.shape[0], surface.u.shape[0], surface.J_r.shape[0]
     x = [sp.Matrix(sp.symbols(f"{p}0:{d}", real=True)) for p, d in (("qdd", n), ("udd", r),
                                                                      ("mu", m))]
     rows = constrained_plant(robot, surface, sp.zeros(n, 1), *x)
-    return rows.jacobian(sp.Matrix([*x[0], *x[1], *x[2]])).det()
+    return rows.jacobian(sp.Matrix([*x[0], *x[1], *x[2]]))
 
 
 def consistency(robot: Robot2, surface: Surface) -> dict[str, sp.Matrix]:
@@ -257,5 +257,5 @@ def consistency(robot: Robot2, surface: Surface) -> dict[str, sp.Matrix]:
 
 
 __all__ = ["PERTURBATIONS", "Robot2", "Surface", "circle", "consistency", "constrained_plant",
-           "control_law", "generic_2", "kkt_determinant", "line", "planar_2r", "theorem3",
+           "control_law", "generic_2", "kkt_matrix", "line", "planar_2r", "theorem3",
            "trig_remainder"]
