@@ -354,6 +354,10 @@ def test_numeric_B_surface_householder_against_the_sphere_normals_and_the_plant(
         _, J_A, _, _ = plant.kinematics(q, np.zeros(6))
         s = State(q, np.linalg.solve(J_A, ref.J_r(u) @ ud), u, ud)
         tau = 20 * rng.standard_normal(6)
+        robot = module["dynamics"](q=s.q, q_dot=s.v)
+        for key, value in pinocchio_dynamics(task.robot.model, task.robot.frame, s.q,
+                                             s.v).items():
+            assert rel_err(robot[key], value) <= 1e-12, key  # as for the other tasks
         out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.y, u_dot=s.y_dot, tau=tau)
         dyn = plant.solve(s, tau, stabilize=False)
         worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot),
