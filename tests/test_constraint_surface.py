@@ -8,14 +8,13 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
-import sympy as sp
 
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.surfaces import parse_surface
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
-from hybridgen.runtime.scenarios.common import second_order_decay
 from hybridgen.runtime.scenarios.surfaces import (
     cole_scenario,
     figure8_trajectory,
@@ -65,30 +64,58 @@ def _states(task, rng, count, spread=0.1):
     return plant, out
 
 
+def _lam(module, s: State, mu: np.ndarray, u: np.ndarray | None = None) -> np.ndarray:
+    """lambda in the controller's basis B (the generated ``surface``): B^+ mu, with mu the
+    plant's multiplier (the plant's own B is the SVD null space of J_r^T); asserts mu lies in
+    range(B), i.e. the generated B spans null(J_r^T), to 1e-10 relative (KKT solve). ``u``:
+    where to take B (default the plant's u; the controller's own measured u where B depends on
+    it discontinuously, see the Householder test)."""
+    B = module["surface"](u=s.y if u is None else u, u_dot=s.y_dot)["B"].reshape(len(mu), -1)
+    lam = np.linalg.lstsq(B, mu, rcond=None)[0]
+    assert rel_err(B @ lam, mu) < 1e-10
+    return lam
+
+
 @pytest.mark.parametrize("name", list(EXAMPLES))
-def test_surface_function_matches_sympy(name, tasks, modules):
+def test_surface_function_matches_the_task_phi(name, tasks, modules):
+    """The generated ``surface`` against references built from the task file's phi strings
+    (sympy in the plant-side ``numeric_surface``, nothing of derive/surfaces.py): phi and J_r
+    to 1e-13 relative (the same expressions, other operation order); J_r also against central
+    differences of phi, and J_r' u' against central differences of J_r (step 1e-6: truncation
+    1e-12 x the third derivative, roundoff 1e-16 / 1e-6 = 1e-10 relative; bound 1e-7);
+    J_r^T B = 0 and unit columns to 1e-12 (exact algebra); B = the task's normals normalised
+    (1e-13) where the task gives them."""
     task, module = tasks[name], modules[name]
     spec = task.surface
-    f_phi = sp.lambdify(spec.u, spec.phi, "numpy")
-    f_Jr = sp.lambdify(spec.u, spec.J_r, "numpy")
+    ref = numeric_surface(spec)
     rng = np.random.default_rng(1)
     worst = 0.0
+    eps = 1e-6
     for _ in range(50):
         u = EXAMPLES[name][1] + 0.1 * rng.standard_normal(spec.r)
         ud = rng.standard_normal(spec.r)
         out = module["surface"](u=u, u_dot=ud)
         Jr = out["J_r"].reshape(spec.m, spec.r)
         B = out["B"].reshape(spec.m, spec.m - spec.r)
-        eps = 1e-6
-        Jr_p = np.asarray(f_Jr(*(u + eps * ud)), float).reshape(Jr.shape)
-        Jr_m = np.asarray(f_Jr(*(u - eps * ud)), float).reshape(Jr.shape)
-        worst = max(worst, rel_err(out["phi"], np.asarray(f_phi(*u), float).ravel()),
-                    rel_err(Jr, np.asarray(f_Jr(*u), float).reshape(Jr.shape)))
-        assert rel_err(out["J_r_dot_u_dot"], (Jr_p - Jr_m) @ ud / (2 * eps)) < 1e-7
-        assert np.abs(Jr.T @ B).max() < 1e-12
-        assert np.allclose(np.linalg.norm(B, axis=0), 1.0, atol=1e-12)
-    record_error(name, "phi, J_r vs sympy", worst, 50)
+        Jr_fd = np.column_stack([(ref.phi(u + eps * e) - ref.phi(u - eps * e)) / (2 * eps)
+                                 for e in np.eye(spec.r)])
+        Jr_dot = (ref.J_r(u + eps * ud) - ref.J_r(u - eps * ud)) / (2 * eps)
+        worst = max(worst, rel_err(out["phi"], ref.phi(u)), rel_err(Jr, ref.J_r(u)))
+        assert rel_err(Jr, Jr_fd) < 1e-7
+        assert rel_err(out["J_r_dot_u_dot"], Jr_dot @ ud) < 1e-7
+        assert np.abs(ref.J_r(u).T @ B).max() < 1e-12
+        assert np.allclose(np.linalg.norm(B, axis=0), 1.0, rtol=0, atol=1e-12)
+        if ref.B is not None:  # the task gives its normals (all but the peg)
+            assert rel_err(B, ref.B(u)) < 1e-13
+    record_error(name, "phi, J_r vs the task's phi (sympy)", worst, 50)
     assert worst < 1e-13
+
+
+def test_peg_B_is_the_papers_example_1():
+    """Example 1 gives no normals: B = [e_x e_y] (sympy's null space of J_r^T = e_z^T)."""
+    module = load(ROOT / "generated" / "cartesian3_peg")
+    B = module["surface"](u=np.array([0.2]), u_dot=np.array([0.1]))["B"].reshape(3, 2)
+    assert np.array_equal(B, np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]))
 
 
 @pytest.mark.parametrize("name", list(EXAMPLES))
@@ -115,7 +142,8 @@ def test_surface_dynamics_15_matches_the_plant(name, tasks, modules):
         tau = 20 * rng.standard_normal(task.robot.nv)
         out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.y, u_dot=s.y_dot, tau=tau)
         dyn = plant.solve(s, tau, stabilize=False)
-        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot), rel_err(out["lambda"], dyn.lam))
+        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot),
+                    rel_err(out["lambda"], _lam(module, s, dyn.mu)))
     record_error(name, "(15) u_ddot, lambda vs plant", worst, 30)
     assert worst < 1e-9
 
@@ -143,10 +171,10 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
         dyn = plant.solve(s, out["tau"], stabilize=False)
         commanded = u_ddot_d + gains["k_v"] * (u_dot_d - s.y_dot) + gains["k_p"] * (u_d - s.y)
         worst = max(worst, rel_err(dyn.u_ddot, commanded),
-                    rel_err(dyn.lam, lambda_d + gains["k_f"] * out["z_next"]))
+                    rel_err(_lam(module, s, dyn.mu), lambda_d + gains["k_f"] * out["z_next"]))
         # lambda from the measured wrench: B^+ P^T f_meas (the generalized force dual to X)
         _, _, _, P_T = plant.kinematics(s.q, s.v)
-        B = plant.B(s.y)
+        B = module["surface"](u=s.y, u_dot=s.y_dot)["B"].reshape(len(P_T), -1)
         assert rel_err(out["lambda"], np.linalg.lstsq(B, P_T @ f_meas, rcond=None)[0]) < 1e-9
     record_error(name, "Theorem 3: (19), (23) on plant", worst, 30)
     assert worst < 1e-9
@@ -181,25 +209,44 @@ def runs(tasks, modules):
             for name, (traj, offset, z0) in RUNS.items()}
 
 
+def _zoh_response(e0: np.ndarray, de0: np.ndarray, steps: int, dt: float) -> np.ndarray:
+    """e_k of e'' = -(k_p e_k + k_v e_k') held over each sample: the exact discrete-time
+    (zero-order-hold) response of (19), x+ = A_d x."""
+    A_d = np.array([[1.0, dt], [0.0, 1.0]]) + np.array([[dt * dt / 2], [dt]]) @ np.array(
+        [[-K_P, -K_V]])
+    x, out = np.vstack([e0, de0]), []
+    for _ in range(steps):
+        out.append(x[0].copy())
+        x = A_d @ x
+    return np.array(out)
+
+
 @pytest.mark.parametrize("name", list(RUNS))
 def test_examples_decay_as_theorems_1_and_2_predict(name, runs):
-    """e_r follows e'' + k_v e' + k_p e = 0 from its initial value and rate (roots of
-    s^2 + 20 s + 100: a double root at -10) and e_f decays as e^{-k_f t} (1 + k_f / s = 0),
-    up to the 1 ms zero-order hold."""
-    log = runs[name]
-    t, e_r, e_f = log["t"], log["e_r"], log["e_f"]
-    de0 = log["e_rd"][0]
-    pred = np.column_stack([second_order_decay(t, e_r[0, j], de0[j], K_P, K_V)
-                            for j in range(e_r.shape[1])])
+    """e_r (from the plant's u, u') against the zero-order-hold response of (19) and the
+    plant's e_f against the exact discrete response e_f,k = e_f,0 (1 - k_f dt)^k of (23) with
+    z+ = z + dt e_f. The sensor reads the previous sample's wrench: e_f,k = (1 - k_f dt)
+    e_f,k-1 - k_f dt s_k + d_k with s_k the sensor gap (nonzero where B turns: the sphere) and
+    d_k the per-sample identity error, so the deviation is at most max|s| + max|d| / (k_f dt).
+    The position deviation, relative to the initial error and rate (|e| + |e'| / 10 s), is
+    below 1 %: (19) holds at the sampling instants, the plant's u'' drifts within a sample."""
+    log, dt = runs[name], 1e-3
+    t, e_r, e_f = log["t"], log["e_r_true"], log["e_f_true"]
+    de0 = log["e_rd_true"][0]
+    pred = _zoh_response(e_r[0], de0, len(t), dt)
     scale = np.abs(e_r[0]).max() + np.abs(de0).max() / 10
     position_gap = np.abs(e_r - pred).max() / scale
-    force_pred = e_f[1] * np.exp(-K_F * (t - t[1]))[:, None]
-    force_gap = np.abs(e_f[1:] - force_pred[1:]).max() / np.abs(e_f[1]).max()
-    record_error(name, "e_r vs s^2+20s+100 decay", position_gap, len(t))
-    record_error(name, "e_f vs e^(-k_f t) decay", force_gap, len(t))
-    assert position_gap < 0.02 and force_gap < 0.01
+    force_pred = e_f[0] * ((1 - K_F * dt) ** np.arange(len(t)))[:, None]
+    force_gap = np.linalg.norm(e_f - force_pred, axis=1).max() / np.linalg.norm(e_f[0])
+    identity = log["force_identity"].max() * max(1.0, np.linalg.norm(log["lambda_d"], axis=1).max())
+    force_bound = (log["sensor_gap"].max() + identity / (K_F * dt)) / np.linalg.norm(e_f[0])
+    record_error(name, "e_r vs ZOH response of (19)", position_gap, len(t))
+    record_error(name, "e_f vs discrete response of (23)", force_gap, len(t))
+    record_error(name, "e_f: derived bound on that", force_bound, len(t))
+    assert force_gap <= force_bound
+    assert position_gap < 0.01
     assert log["motion_identity"].max() < 1e-9 and log["force_identity"].max() < 1e-9
-    assert np.abs(e_r[t > 1.0]).max() < 1e-4 * max(1.0, scale * 100)
+    assert log["normal_gap"].max() < 1e-10  # the generated B spans the plant's normals
     assert log["surface_error"].max() < 1e-8  # the plant stays on the surface
 
 
@@ -235,3 +282,110 @@ def test_gains_outside_the_stability_region_are_refused(modules, gain):
     with pytest.raises(StatusError) as err:
         modules["ur5_sphere"]["cole_control"].batch(**batch)
     assert err.value.status == -6
+
+
+def pinocchio_dynamics(model, frame: str, q: np.ndarray, v: np.ndarray) -> dict[str, np.ndarray]:
+    """M, h, g, oMf, J, J_dot_q_dot (LOCAL_WORLD_ALIGNED) from Pinocchio's own algorithms."""
+    data = model.createData()
+    fid = model.getFrameId(frame)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    h = pin.nonLinearEffects(model, data, q, v)
+    g = pin.computeGeneralizedGravity(model, data, q)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.updateFramePlacements(model, data)
+    pin.computeJointJacobians(model, data, q)
+    J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    a = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED).vector
+    return {"M": M, "h": h, "g": g, "oMf": data.oMf[fid].homogeneous, "J": J,
+            "J_dot_q_dot": a}
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_dynamics_function_matches_pinocchio(name, tasks, modules):
+    """The generated ``dynamics`` (M, h, g, oMf, J, J' q') equals Pinocchio at 20 seeded random
+    states; 1e-12 relative: the same rigid-body algebra in another operation order."""
+    task = tasks[name]
+    model = task.robot.model
+    rng = np.random.default_rng(7)
+    worst: dict[str, float] = {}
+    for _ in range(20):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        v = rng.standard_normal(model.nv)
+        out = modules[name]["dynamics"](q=q, q_dot=v)
+        ref = pinocchio_dynamics(model, task.robot.frame, q, v)
+        for key, value in ref.items():
+            worst[key] = max(worst.get(key, 0.0), rel_err(out[key], value))
+    for key, err in worst.items():
+        record_error(name, f"dynamics vs Pinocchio: {key}", err, 20)
+    assert max(worst.values()) <= 1e-12, worst
+
+
+# --- a surface without a closed-form normal: B by Householder in the generated code ---------
+
+
+def test_numeric_B_surface_householder_against_the_sphere_normals_and_the_plant():
+    """tasks/ur5_sphere_numeric.toml (the sphere, no normals: sympy's null space divides by
+    tan(theta), infinite at theta = 0, so the generated code builds B by Householder). At
+    random states, theta = 0 among them: J_r^T B = 0 against the task's phi (sympy, plant
+    side) and B^T B = I to 1e-12 (exact algebra, orthogonal reflections); range(B) equals the
+    range of the hand-derived normals of tasks/ur5_sphere.toml (projectors to 1e-12); on the
+    plant (SVD null space), (15) and Theorem 3's (19), (23) to 1e-9 as for the other tasks,
+    lambda in the basis B at the controller's measured u."""
+    task = load_task(ROOT / "tasks" / "ur5_sphere_numeric.toml")
+    closed = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    module = load(ROOT / "generated" / "ur5_sphere_numeric")
+    assert task.surface.B is None  # the path under test
+    ref, normals = numeric_surface(task.surface), numeric_surface(closed.surface)
+    plant = SurfacePlant(task.robot.model, task.robot.frame, ref)
+    rng = np.random.default_rng(9)
+    worst = 0.0
+    for k in range(20):
+        u = 0.1 * rng.standard_normal(3)
+        u[1] = 0.0 if k < 3 else u[1]  # theta = 0: where sympy's closed form is infinite
+        ud = rng.standard_normal(3)
+        B = module["surface"](u=u, u_dot=ud)["B"].reshape(6, 3)
+        assert np.abs(ref.J_r(u).T @ B).max() <= 1e-12
+        assert np.abs(B.T @ B - np.eye(3)).max() <= 1e-12
+        N = normals.B(u)
+        P_ref = N @ np.linalg.solve(N.T @ N, N.T)
+        assert np.abs(B @ B.T - P_ref).max() <= 1e-12
+        q = plant.place(u, UR5_SPHERE_Q)
+        _, J_A, _, _ = plant.kinematics(q, np.zeros(6))
+        s = State(q, np.linalg.solve(J_A, ref.J_r(u) @ ud), u, ud)
+        tau = 20 * rng.standard_normal(6)
+        robot = module["dynamics"](q=s.q, q_dot=s.v)
+        for key, value in pinocchio_dynamics(task.robot.model, task.robot.frame, s.q,
+                                             s.v).items():
+            assert rel_err(robot[key], value) <= 1e-12, key  # as for the other tasks
+        out = module["surface_dynamics"](q=s.q, q_dot=s.v, u=s.y, u_dot=s.y_dot, tau=tau)
+        dyn = plant.solve(s, tau, stabilize=False)
+        worst = max(worst, rel_err(out["u_ddot"], dyn.u_ddot),
+                    rel_err(out["lambda"], _lam(module, s, dyn.mu)))
+        u_d, u_dot_d, u_ddot_d = (u + 0.05 * rng.standard_normal(3), rng.standard_normal(3),
+                                  rng.standard_normal(3))
+        lambda_d, z = rng.standard_normal(3), rng.standard_normal(3)
+        ctl = module["cole_control"](q=s.q, q_dot=s.v, u_d=u_d, u_dot_d=u_dot_d,
+                                     u_ddot_d=u_ddot_d, lambda_d=lambda_d,
+                                     f_meas=10 * rng.standard_normal(6), z=z,
+                                     k_p=np.array([K_P]), k_v=np.array([K_V]),
+                                     k_f=np.array([K_F]), dt=np.array([1e-3]))
+        dyn = plant.solve(s, ctl["tau"], stabilize=False)
+        w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
+        worst = max(worst, rel_err(dyn.u_ddot, w),
+                    rel_err(_lam(module, s, dyn.mu, ctl["u"]), lambda_d + K_F * ctl["z_next"]))
+    record_error("ur5_sphere_numeric", "Householder B: (15), (19), (23) on plant", worst, 20)
+    assert worst < 1e-9
+
+
+@pytest.mark.xfail(strict=True, reason="derive/linalg.py householder_complement picks each "
+                   "reflection's sign from sign(x): on the sphere two columns of B flip as "
+                   "theta crosses 0, so lambda_d names other forces on either side (a basis "
+                   "that is not continuous in u)")
+def test_numeric_B_is_continuous_across_theta_zero():
+    """B(u) of a surface must be continuous for lambda_d to mean one force along a path: at
+    theta = +-1e-16 the generated Householder B must agree to 1e-12."""
+    module = load(ROOT / "generated" / "ur5_sphere_numeric")
+    B = [module["surface"](u=np.array([0.02, th, 0.01]), u_dot=np.zeros(3))["B"]
+         for th in (1e-16, -1e-16)]
+    assert np.abs(B[0] - B[1]).max() <= 1e-12
