@@ -51,7 +51,7 @@ extern "C" {
 #define UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER (-1)  /* an argument pointer is NULL */
 #define UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
-#define UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero */
+#define UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define UR5_SPHERE_NUMERIC_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define UR5_SPHERE_NUMERIC_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
 
