@@ -1,7 +1,12 @@
 """The simulation plants (runtime/simulation: contact, surface, grasp) on their own: with zero
 torque and no damping the constrained systems are conservative, so their total
 energy (Pinocchio's kinetic and potential energies, plus the environment's spring) must stay
-constant, and the constraints must hold."""
+constant, and the constraints must hold.
+
+The energy drift is the integrator's error, so it is asserted by its order, not by a bound
+taken from a run: halving dt must divide the drift by 2^p with p the order of the step (4 for
+RK4 on the joints and Euclidean coordinates; 2 where a free-flyer's pose is integrated, see
+the hand test)."""
 
 from __future__ import annotations
 
@@ -34,6 +39,11 @@ def _energy(model: pin.Model, q: np.ndarray, v: np.ndarray) -> float:
                  + pin.computePotentialEnergy(model, data, q))
 
 
+def _order(drift_dt: float, drift_half: float) -> float:
+    """Observed order p of an error that scales as dt^p."""
+    return float(np.log2(drift_dt / drift_half))
+
+
 def test_contact_plant_conserves_energy_with_a_moving_fixture():
     task = load_task(ROOT / "tasks" / "panda_rod.toml")
     model = task.robot.model
@@ -41,22 +51,26 @@ def test_contact_plant_conserves_energy_with_a_moving_fixture():
     vertices = [Vertex(p, n) for p, n in zip(task.contact.positions, task.contact.normals,
                                              strict=True)]
     state0 = State(PANDA_READY.copy(), np.zeros(7), np.array([0.01]), np.zeros(1))
-    plant = ContactPlant(model, task.robot.frame, vertices, state0, env)
-    traj = simulate(plant, lambda t, x: np.zeros(7), state0, 1e-3, 0.3)
-    samples = list(zip(traj.t, traj.states, strict=True))
 
     def total(x: State) -> float:
         return (_energy(model, x.q, x.v) + 0.5 * env.stiffness * x.y[0]**2
                 + 0.5 * env.mass * x.y_dot[0]**2)
 
-    energies = np.array([total(x) for _, x in samples])
-    drift = float(np.abs(energies - energies[0]).max())
-    kinetic = max(float(pin.computeKineticEnergy(model, model.createData(), x.q, x.v))
-                  for _, x in samples)
-    record_error("panda_rod", "plant energy drift / max KE", drift / kinetic, len(samples))
+    drifts, gaps, kinetic = [], 0.0, 0.0
+    for dt in (1e-3, 5e-4):
+        plant = ContactPlant(model, task.robot.frame, vertices, state0, env)
+        traj = simulate(plant, lambda t, x: np.zeros(7), state0, dt, 0.3)
+        energies = np.array([total(x) for x in traj.states])
+        drifts.append(float(np.abs(energies - energies[0]).max()))
+        gaps = max(gaps, max(np.abs(plant.gaps(t, x)).max()
+                             for t, x in zip(traj.t, traj.states, strict=True)))
+        kinetic = max(float(pin.computeKineticEnergy(model, model.createData(), x.q, x.v))
+                      for x in traj.states)
+    record_error("panda_rod", "plant energy drift / max KE", drifts[0] / kinetic, 300)
     assert kinetic > 0.05  # the arm does fall along the faces
-    assert drift < 1e-5 * kinetic
-    assert max(np.abs(plant.gaps(t, x)).max() for t, x in samples) < 1e-8
+    assert 3.5 < _order(*drifts) < 4.5  # RK4 (measured 3.99)
+    # Baumgarte stabilisation holds the gaps at the integrator's error, far below a micrometre.
+    assert gaps < 1e-8
 
 
 def test_surface_plant_conserves_kinetic_energy_without_gravity():
@@ -71,12 +85,14 @@ def test_surface_plant_conserves_kinetic_energy_without_gravity():
     q0 = plant.place(u0, np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]))
     _, J_A, _, _ = plant.kinematics(q0, np.zeros(6))
     v0 = np.linalg.solve(J_A, plant.J_r(u0) @ ud0)
-    states = simulate(plant, lambda t, x: np.zeros(6), State(q0, v0, u0, ud0), 1e-3,
-                      0.5).states
-    kinetic = np.array([pin.computeKineticEnergy(model, data, x.q, x.v) for x in states])
-    drift = float(np.abs(kinetic - kinetic[0]).max() / kinetic[0])
-    record_error("ur5_sphere", "plant kinetic energy drift", drift, len(states))
-    assert drift < 1e-6
+    drifts = []
+    for dt in (1e-3, 5e-4):
+        states = simulate(plant, lambda t, x: np.zeros(6), State(q0, v0, u0, ud0), dt,
+                          0.5).states
+        kinetic = np.array([pin.computeKineticEnergy(model, data, x.q, x.v) for x in states])
+        drifts.append(float(np.abs(kinetic - kinetic[0]).max() / kinetic[0]))
+    record_error("ur5_sphere", "plant kinetic energy drift", drifts[0], 500)
+    assert 3.5 < _order(*drifts) < 4.5  # RK4 (measured 4.04)
     assert np.abs(states[-1].y - u0).max() > 0.1  # it did move along the surface
     assert max(np.linalg.norm(plant.error(x)) for x in states) < 1e-8
 
@@ -87,15 +103,21 @@ def test_hand_plant_conserves_energy():
     plant = HandPlant(task.robot.model, task.grasp, shape.B(np.zeros(5))[:3, 0],
                       shape.phi(np.zeros(5))[:3])
     q0, qo0 = plant.place(shape.phi(np.zeros(5)), HAND_REFERENCE_Q)
-    states = simulate(plant, lambda t, x: np.zeros(9), State(q0, np.zeros(9), qo0, np.zeros(6)),
-                      5e-4, 0.1).states
 
     def total(x: State) -> float:
         return _energy(plant.hand, x.q, x.v) + _energy(plant.obj, x.y, x.y_dot)
 
-    energies = np.array([total(x) for x in states])
-    kinetic = max(float(pin.computeKineticEnergy(plant.hand, plant.hand.createData(), x.q, x.v))
-                  for x in states)
-    drift = float(np.abs(energies - energies[0]).max())
-    record_error("hand_pen", "plant energy drift / max KE", drift / kinetic, len(states))
-    assert kinetic > 1e-4 and drift < 1e-5 * kinetic
+    drifts, kinetic = [], 0.0
+    for dt in (5e-4, 2.5e-4):
+        states = simulate(plant, lambda t, x: np.zeros(9),
+                          State(q0, np.zeros(9), qo0, np.zeros(6)), dt, 0.1).states
+        energies = np.array([total(x) for x in states])
+        drifts.append(float(np.abs(energies - energies[0]).max()))
+        kinetic = max(float(pin.computeKineticEnergy(plant.hand, plant.hand.createData(), x.q,
+                                                     x.v)) for x in states)
+    record_error("hand_pen", "plant energy drift / max KE", drifts[0] / kinetic, 200)
+    assert kinetic > 1e-4
+    # Second order, not four: the pen's free-flyer pose is advanced by pin.integrate of the RK4
+    # mean of tangent increments taken at different poses, which is exact only to second order
+    # on SE(3) (measured 2.00; RK4 on the joints alone gives 4, the tests above).
+    assert 1.5 < _order(*drifts) < 2.5
