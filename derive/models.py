@@ -50,6 +50,7 @@ EXAMPLE_ROBOTS = {
     "double_pendulum_continuous":
         "double_pendulum_description/urdf/double_pendulum_continuous.urdf",
     "finger_edu": "finger_edu_description/robots/finger_edu.urdf",
+    "kinova": "kinova_description/robots/kinova.urdf",  # Jaco2 j2s6s200: nq 9, nv 6
 }
 
 

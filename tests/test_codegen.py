@@ -136,6 +136,32 @@ def test_codegen_from_urdf_without_task_file(tmp_path):
             == ur5["functions"]["dynamics"]["sx_operations"])
 
 
+def test_cli_version_and_function_list():
+    """`hybridgen --version` prints the installed version; `codegen --list-functions` names
+    every registered function with its module (the --functions help points there)."""
+    import importlib.metadata
+
+    from hybridgen.derive.schemes import DERIVATIONS
+
+    version = subprocess.run([sys.executable, "-m", "hybridgen", "--version"], cwd=ROOT,
+                             capture_output=True, text=True, check=True).stdout
+    assert version.strip() == f"hybridgen {importlib.metadata.version('hybridgen')}"
+    proc = codegen_cli("--list-functions")
+    assert proc.returncode == 0, proc.stderr
+    listed = {line.split()[0]: line.split()[1] for line in proc.stdout.splitlines()}
+    assert listed == {name: d.module for name, d in DERIVATIONS.items()}
+
+
+def test_kinova_is_an_example_robot_short_name():
+    """tasks/jaco_plane.toml names the Kinova Jaco2 by its short name: nq 9, nv 6 (three
+    continuous joints)."""
+    from hybridgen.derive.models import example_robot_urdf, load_urdf
+
+    robot = load_urdf(example_robot_urdf("kinova"), "j2s6s200_end_effector", [])
+    assert (robot.nq, robot.nv) == (9, 6)
+    assert sum(j.kind == "continuous" for j in robot.joints) == 3
+
+
 def test_codegen_cli_reports_bad_input(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('name = "x"\n[robot]\nexample_robot_data = "ur5"\nframe = "nope"\n')

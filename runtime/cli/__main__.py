@@ -20,6 +20,7 @@ task has no control function or lacks what its scheme needs.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import sys
 import time
 from pathlib import Path
@@ -27,11 +28,23 @@ from pathlib import Path
 import numpy as np
 
 
+def _list_functions() -> int:
+    """One line per registered function: its name and the module it is derived in (whose
+    docstring gives the paper and equations)."""
+    from hybridgen.derive.schemes import DERIVATIONS
+
+    for name, derivation in DERIVATIONS.items():
+        print(f"{name:24s} {derivation.module}")
+    return 0
+
+
 def _codegen(args: argparse.Namespace) -> int:
     from hybridgen.derive.codegen import generate
     from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, load_task, task_from_urdf
 
+    if args.list_functions:
+        return _list_functions()
     try:
         if args.urdf:
             if args.tasks or not (args.frame and args.name):
@@ -223,6 +236,8 @@ def _simulate(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hybridgen", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version",
+                        version=f"hybridgen {importlib.metadata.version('hybridgen')}")
     sub = parser.add_subparsers(dest="command", required=True)
     cg = sub.add_parser("codegen", help="generate C for task files or a URDF")
     cg.add_argument("tasks", nargs="*", help="task files (tasks/*.toml)")
@@ -232,7 +247,10 @@ def main(argv: list[str] | None = None) -> int:
     cg.add_argument("--lock", help="comma-separated joints to lock at neutral (with --urdf)")
     cg.add_argument("--name", help="task name, the C prefix (with --urdf)")
     cg.add_argument("--functions", default="dynamics",
-                    help="comma-separated functions (with --urdf; default: dynamics)")
+                    help="comma-separated functions (with --urdf; default: dynamics; "
+                         "--list-functions names them)")
+    cg.add_argument("--list-functions", action="store_true",
+                    help="print every function a task can generate, with its module, and exit")
     demo = sub.add_parser("demo", help="closed-loop simulations of generated code, with plots")
     demo.add_argument("--out", default="demo", help="folder for the plots (default: demo)")
     demo.add_argument("--root", default=".", help="repository root (tasks/, generated/)")
