@@ -50,15 +50,17 @@ def measure(c_file: Path, include_dir: Path, entry_points: dict[str, str]) -> St
         return None
     code = c_file.read_text()
     header = c_file.with_suffix(".h")
+    ident = _compiler_ident(cc)
     digest = hashlib.sha256()
     for part in (code.encode(), header.read_bytes() if header.is_file() else b"",
-                 _compiler_ident(cc).encode(), " ".join(FLAGS).encode(), entries_key(entry_points)):
+                 ident.encode(), " ".join(FLAGS).encode(),
+                 json.dumps(sorted(entry_points.items())).encode()):
         digest.update(hashlib.sha256(part).digest())
     cached = cache_dir() / "stack" / f"{digest.hexdigest()[:32]}.json"
     if cached.is_file():
         entry = json.loads(cached.read_text())
         return StackUsage(entry["compiler"], entry["bytes"])
-    usage = _measure(cc, code, c_file, include_dir, entry_points)
+    usage = StackUsage(ident, _measure(cc, code, c_file, include_dir, entry_points))
     cached.parent.mkdir(parents=True, exist_ok=True)
     tmp_file = cached.with_suffix(f".{os.getpid()}.tmp")
     tmp_file.write_text(json.dumps({"compiler": usage.compiler, "bytes": usage.bytes}))
@@ -66,12 +68,8 @@ def measure(c_file: Path, include_dir: Path, entry_points: dict[str, str]) -> St
     return usage
 
 
-def entries_key(entry_points: dict[str, str]) -> bytes:
-    return json.dumps(sorted(entry_points.items())).encode()
-
-
 def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
-             entry_points: dict[str, str]) -> StackUsage:
+             entry_points: dict[str, str]) -> dict[str, int]:
     with tempfile.TemporaryDirectory() as tmp:
         obj = Path(tmp) / "task.o"
         proc = subprocess.run([cc, *FLAGS, f"-I{include_dir.resolve()}", str(c_file.resolve()),
@@ -99,4 +97,4 @@ def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
             raise BuildError(f"{c_file}: no CasADi entry point {entry} -> casadi_f<k> found")
         chain = frames.get(entry, 0) + frames.get(kernels[entry], 0) + helpers
         result[eval_name] = frames.get(eval_name, 0) + chain
-    return StackUsage(_compiler_ident(cc), result)
+    return result

@@ -25,7 +25,7 @@ from hybridgen.runtime.scenarios.surfaces import (
 from hybridgen.runtime.simulation import State, SurfacePlant
 
 from conftest import record_error
-from reference import rel_err
+from reference import rel_err, zoh_pd_response
 
 ROOT = Path(__file__).resolve().parents[1]
 UR5_SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
@@ -209,18 +209,6 @@ def runs(tasks, modules):
             for name, (traj, offset, z0) in RUNS.items()}
 
 
-def _zoh_response(e0: np.ndarray, de0: np.ndarray, steps: int, dt: float) -> np.ndarray:
-    """e_k of e'' = -(k_p e_k + k_v e_k') held over each sample: the exact discrete-time
-    (zero-order-hold) response of (19), x+ = A_d x."""
-    A_d = np.array([[1.0, dt], [0.0, 1.0]]) + np.array([[dt * dt / 2], [dt]]) @ np.array(
-        [[-K_P, -K_V]])
-    x, out = np.vstack([e0, de0]), []
-    for _ in range(steps):
-        out.append(x[0].copy())
-        x = A_d @ x
-    return np.array(out)
-
-
 @pytest.mark.parametrize("name", list(RUNS))
 def test_examples_decay_as_theorems_1_and_2_predict(name, runs):
     """e_r (from the plant's u, u') against the zero-order-hold response of (19) and the
@@ -233,7 +221,7 @@ def test_examples_decay_as_theorems_1_and_2_predict(name, runs):
     log, dt = runs[name], 1e-3
     t, e_r, e_f = log["t"], log["e_r_true"], log["e_f_true"]
     de0 = log["e_rd_true"][0]
-    pred = _zoh_response(e_r[0], de0, len(t), dt)
+    pred = zoh_pd_response(e_r[0], de0, K_P, K_V, dt, len(t))
     scale = np.abs(e_r[0]).max() + np.abs(de0).max() / 10
     position_gap = np.abs(e_r - pred).max() / scale
     force_pred = e_f[0] * ((1 - K_F * dt) ** np.arange(len(t)))[:, None]

@@ -25,7 +25,7 @@ from hybridgen.runtime.scenarios.surfaces import (
 from hybridgen.runtime.simulation import HandPlant, State, SurfacePlant
 
 from conftest import record_error
-from reference import rel_err
+from reference import rel_err, zoh_pd_response
 
 ROOT = Path(__file__).resolve().parents[1]
 K_P, K_V, K_F, MU, MARGIN = 100.0, 20.0, 5.0, 0.8, 0.2
@@ -208,18 +208,6 @@ def pen_run(task, module):
                          np.array([0.04]), K_P, K_V, K_F, MU, MARGIN, duration=1.5)
 
 
-def _zoh_response(e0: np.ndarray, de0: np.ndarray, steps: int, dt: float) -> np.ndarray:
-    """e_k of e'' = -(k_p e_k + k_v e_k') held over each sample (the exact discrete-time
-    response of (19)/(48) with the zero-order hold): x+ = A_d x."""
-    A_d = np.array([[1.0, dt], [0.0, 1.0]]) + np.array([[dt * dt / 2], [dt]]) @ np.array(
-        [[-K_P, -K_V]])
-    x, out = np.vstack([e0, de0]), []
-    for _ in range(steps):
-        out.append(x[0].copy())
-        x = A_d @ x
-    return np.array(out)
-
-
 def _decay_gaps(log, dt):
     """Position: max |e_r - ZOH response| / max |e_r(0)| from the plant's pose. Force: the
     discrete integrator z+ = z + dt e_f with lambda = lambda_d + k_f z+ gives exactly
@@ -227,7 +215,7 @@ def _decay_gaps(log, dt):
     error delta (absolute, N) is damped by (1 - k_f dt) per sample, so it accumulates to at
     most max delta / (k_f dt)."""
     t, e_r, e_f = log["t"], log["e_r_true"], log["e_f"]
-    pred = _zoh_response(e_r[0], log["e_rd_true"][0], len(t), dt)
+    pred = zoh_pd_response(e_r[0], log["e_rd_true"][0], K_P, K_V, dt, len(t))
     gap = np.abs(e_r - pred).max() / np.abs(e_r[0]).max()
     force_pred = e_f[0] * ((1 - K_F * dt) ** np.arange(len(t)))[:, None]
     force_gap = np.abs(e_f - force_pred).max() / np.abs(e_f[0]).max()

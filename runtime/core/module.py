@@ -86,11 +86,11 @@ def _ptr(array: np.ndarray) -> int:
 
 
 @cache
-def _fast_base() -> type:
-    """The compiled call path's C type (built on first use), or a placeholder type where it is
+def _fast_base() -> type | None:
+    """The compiled call path's C type (built on first use), or None where it is
     unavailable."""
     ext = fastcall.extension()
-    return ext.FastCall if ext is not None else type("NoFastCall", (), {})
+    return ext.FastCall if ext is not None else None
 
 
 @cache
@@ -99,7 +99,7 @@ def _function_class() -> type[GeneratedFunction]:
     takes the keyword arguments directly and falls back to ``_call``), or GeneratedFunction
     itself where the extension does not build. Decided on the first ``load``, not at import."""
     base = _fast_base()
-    if base.__name__ == "NoFastCall":
+    if base is None:
         return GeneratedFunction
     return type("GeneratedFunction", (base, GeneratedFunction), {})
 
@@ -158,7 +158,8 @@ class GeneratedFunction:
             "itemsize": 8 * self._n_out,
         })
         self._matrix_outputs = [(p.name, len(p.shape) == 2) for p in self.outputs]
-        if isinstance(self, _fast_base()):
+        base = _fast_base()
+        if base is not None and isinstance(self, base):
             self._bind_fast(  # type: ignore[attr-defined]
                 ctypes.cast(self._eval, ctypes.c_void_p).value, *self._args,
                             tuple((p.name, p.shape, p.offset) for p in self.inputs),
