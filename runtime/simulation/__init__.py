@@ -4,11 +4,13 @@ The plant is the task's Pinocchio robot (``RobotPlant``: ABA) or the robot with 
 acts on, each a KKT system over the same ``State`` (q, v and the piece's coordinates y,
 y_dot): face-vertex contacts with a fixed or moving environment body (``ContactPlant``,
 ``Environment``, ``TranslatingEnvironment``; papers 000, 004), a contact wrench basis fixed in
-the tool or the world (``FrameContactPlant``; 000), a constraint surface
-(``SurfacePlant``, ``Surface``; 001) or a grasped object on a plane (``HandPlant``; 001
-Sec. 5). ``simulate`` closes a sampled loop on any of them with ``rk4_step`` (RK4, torque held
-over the sample, q on the configuration manifold). Imports neither casadi, sympy nor
-``hybridgen.derive``: the scenarios hand it numbers and callables.
+the tool or the world (``FrameContactPlant``; 000), a dynamic environment whose coordinates s
+give the frame's pose Gamma(s) (``CoupledPlant``, ``DynamicEnvironment``, ``Crank``,
+``SpringPlate``; 003), a constraint surface (``SurfacePlant``, ``Surface``; 001) or a grasped
+object on a plane (``HandPlant``; 001 Sec. 5). ``simulate`` closes a sampled loop on any of
+them with ``rk4_step`` (RK4, torque held over the sample, q on the configuration manifold).
+Imports neither casadi, sympy nor ``hybridgen.derive``: the scenarios hand it numbers and
+callables.
 """
 
 from .contact import (
@@ -21,6 +23,13 @@ from .contact import (
     measured_wrench,
     object_inertia,
 )
+from .dynamic_environment import (
+    CoupledDynamics,
+    CoupledPlant,
+    Crank,
+    DynamicEnvironment,
+    SpringPlate,
+)
 from .grasp import Grasp, HandDynamics, HandPlant, object_model
 from .integrator import Controller, State, System, Trajectory, rk4_step, simulate
 from .robot import RobotPlant
@@ -30,12 +39,17 @@ __all__ = [
     "ContactDynamics",
     "ContactPlant",
     "Controller",
+    "CoupledDynamics",
+    "CoupledPlant",
+    "Crank",
+    "DynamicEnvironment",
     "Environment",
     "FrameContactPlant",
     "Grasp",
     "HandDynamics",
     "HandPlant",
     "RobotPlant",
+    "SpringPlate",
     "State",
     "Surface",
     "SurfaceDynamics",
