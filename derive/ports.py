@@ -40,10 +40,15 @@ class Port:
     symbol and equation may use Unicode, they stay in JSON); ``frame``: the coordinates it is
     expressed in (ASCII, empty for joint-space and scalar quantities); ``checks``: the contract
     checks (``hybridgen.runtime.core.contract.PORT_CHECKS``) the generated wrapper applies:
-    inputs ``symmetric`` (a square input that must be symmetric: an inertia, a metric) and
+    inputs ``symmetric`` (a square input that must be symmetric: an inertia, a metric),
     ``positive`` (every entry > 0: gains whose sign the stability conditions fix, a sample
-    time); outputs ``pivot`` (the smallest relative pivot: below the threshold the call
-    returns STATUS_SINGULAR).
+    time), ``spd`` (a square input that must be symmetric positive definite: gain matrices
+    K_P, K_V) and ``identity_plus_spd`` (a square K, symmetric with I + K positive definite:
+    force gains K_F, for which (I + K_F) e = 0 must force e = 0; K_F = 0 passes); outputs
+    ``pivot`` (the smallest relative pivot: below the threshold the call returns
+    STATUS_SINGULAR) and ``converged`` (a scalar, 1 when a fixed-iteration solve reached its
+    tolerance: otherwise the call returns the positive STATUS_NOT_CONVERGED and keeps the
+    outputs).
     """
 
     unit: str
@@ -72,8 +77,20 @@ class Port:
         return "positive" in self.checks
 
     @property
+    def spd(self) -> bool:
+        return "spd" in self.checks
+
+    @property
+    def identity_plus_spd(self) -> bool:
+        return "identity_plus_spd" in self.checks
+
+    @property
     def pivot(self) -> bool:
         return "pivot" in self.checks
+
+    @property
+    def converged(self) -> bool:
+        return "converged" in self.checks
 
 
 @dataclass(frozen=True)
@@ -113,8 +130,10 @@ class Signature:
             columns = cols
         if port is None:
             raise TypeError(f"{self.name}: input '{name}' needs its Port")
-        if port.symmetric and rows != columns:
-            raise ValueError(f"{self.name}: symmetric input '{name}' must be square")
+        for check in ("symmetric", "spd", "identity_plus_spd"):
+            if check in port.checks and rows != columns:
+                raise ValueError(f"{self.name}: {check} input '{name}' must be square, "
+                                 f"got {rows} x {columns}")
         self._document(name, port, "input")
         self._inputs[name] = cs.SX.sym(name, rows, columns)
         return self._inputs[name]
@@ -122,8 +141,10 @@ class Signature:
     def output(self, name: str, expr: cs.SX | float, port: Port) -> None:
         """Output ``name`` = ``expr`` (densified: fixed layouts for the typed C interface)."""
         expr = cs.SX(expr)
-        if port.pivot and expr.numel() != 1:
-            raise ValueError(f"{self.name}: pivot output '{name}' must be a scalar")
+        for check in ("pivot", "converged"):
+            if check in port.checks and expr.numel() != 1:
+                raise ValueError(f"{self.name}: {check} output '{name}' must be a scalar, "
+                                 f"got {expr.size1()} x {expr.size2()}")
         self._document(name, port, "output")
         self._outputs[name] = cs.densify(expr)
 

@@ -9,8 +9,11 @@ Pure Python (no numpy, casadi or sympy), so that the runtime core and an embedde
 import it without the derivation stack.
 
 Status codes: 0 success; negative: refused, every output zero; positive: usable but degraded
-(outputs valid, a documented limit acted, e.g. a torque saturated). No positive code is
-defined yet; a caller must treat any positive code as "usable" and log it.
+(the outputs are kept, finite, and a documented limit acted). One positive code is defined:
++1 NOT_CONVERGED, returned by a function with a ``converged`` output when its fixed-iteration
+solve did not reach its tolerance (the outputs are its last iterate). A caller must treat any
+positive code as "usable with care" and log it; a refusal (negative) always takes precedence
+over a degraded code.
 """
 
 from __future__ import annotations
@@ -58,8 +61,13 @@ STATUSES: tuple[Status, ...] = (
     Status(-5, "SINGULAR", f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD!r} (singular "
                            "configuration or ill-conditioned input); outputs are zero"),
     Status(-6, "INVALID_INPUT", f"an input that must be symmetric is not (relative "
-                                f"{SYMMETRY_TOLERANCE!r} per entry pair) or one that must be "
-                                "positive is not; outputs are zero"),
+                                f"{SYMMETRY_TOLERANCE!r} per entry pair), one that must be "
+                                "positive is not, or one that must be symmetric positive "
+                                "definite (or K with I + K positive definite) is not; outputs "
+                                "are zero"),
+    Status(1, "NOT_CONVERGED", "degraded: the fixed-iteration solve did not reach its "
+                               "tolerance; outputs are the last iterate, finite, and usable "
+                               "with care"),
 )
 STATUS_BY_LABEL = {s.label: s for s in STATUSES}
 STATUS_BY_CODE = {s.code: s for s in STATUSES}
@@ -67,9 +75,11 @@ STATUS_BY_CODE = {s.code: s for s in STATUSES}
 
 @dataclass(frozen=True)
 class Check:
-    """A check the generated wrapper applies to a port of a given kind, in this order: every
-    input is checked for finiteness first, then each input check, then the kernel runs, then
-    each output guard, then every output is checked for finiteness."""
+    """A check the generated wrapper applies to a port of a given kind, in the order of
+    ``CHECKS``: every input is checked for finiteness first, then each input check, then the
+    kernel runs, then each output guard, then every output is checked for finiteness, and last
+    each degraded flag (``converged``), whose status is positive: the outputs are kept. Every
+    refusal (negative status, outputs zero) therefore takes precedence over a degraded code."""
 
     name: str  # what a Port lists in ``checks``
     applies_to: str  # "input" or "output"
@@ -82,13 +92,23 @@ CHECKS: tuple[Check, ...] = (
     Check("symmetric", "input", "INVALID_INPUT",
           f"square, |a_ij - a_ji| <= {SYMMETRY_TOLERANCE!r} (|a_ij| + |a_ji|) for i > j"),
     Check("positive", "input", "INVALID_INPUT", "every entry > 0 (NaN is not)"),
+    Check("spd", "input", "INVALID_INPUT",
+          "square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= "
+          f"{PIVOT_THRESHOLD!r} a_jj (symmetric positive definite; NaN is not)"),
+    Check("identity_plus_spd", "input", "INVALID_INPUT",
+          "square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= "
+          f"{PIVOT_THRESHOLD!r} (1 + k_jj) (I + K positive definite; K = 0 passes)"),
     Check("pivot", "output", "SINGULAR",
           f"the scalar output is >= {PIVOT_THRESHOLD!r} (the smallest relative pivot)"),
     Check("finite_output", "output", "NONFINITE_OUTPUT", "every entry of every output is "
                                                          "finite"),
+    Check("converged", "output", "NOT_CONVERGED",
+          "the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the "
+          "outputs are kept (checked last)"),
 )
 CHECK_BY_NAME = {c.name: c for c in CHECKS}
-PORT_CHECKS = {"input": ("symmetric", "positive"), "output": ("pivot",)}
+PORT_CHECKS = {"input": ("symmetric", "positive", "spd", "identity_plus_spd"),
+               "output": ("pivot", "converged")}
 """The checks a Port may declare (``finite`` and ``finite_output`` apply to every port)."""
 
 
