@@ -184,6 +184,8 @@ class CodegenContext:
                 "symbol": c_text.ascii(port.symbol), "equation": c_text.ascii(port.equation),
                 "description": port.description, "checks": ", ".join(port.checks),
                 "symmetric": port.symmetric, "positive": port.positive, "pivot": port.pivot,
+                "spd": port.spd, "identity_plus_spd": port.identity_plus_spd,
+                "converged": port.converged,
             })
         return result
 
@@ -197,11 +199,15 @@ class CodegenContext:
             fn = reg.fn
             c_eval = f"{fn.name()}_eval"
             bytes_ = stack.bytes[c_eval] if stack is not None else None
+            outputs = self._port_context(reg, False)
             functions.append({
                 "name": reg.short, "c_name": fn.name(), "c_eval": c_eval, "module": reg.module,
                 "signature": f"({', '.join(fn.name_in())}) -> ({', '.join(fn.name_out())})",
                 "inputs": self._port_context(reg, True),
-                "outputs": self._port_context(reg, False),
+                "outputs": outputs,
+                # a positive (degraded) status is possible: the batch returns the largest code
+                # where none is negative (the same rule; the loop is simpler where it is not)
+                "degrades": any(p["converged"] for p in outputs),
                 "sz_arg": int(fn.sz_arg()), "sz_res": int(fn.sz_res()),
                 "sz_iw": int(fn.sz_iw()), "sz_w": int(fn.sz_w()),
                 "stack_text": f"<= {bytes_} bytes" if bytes_ is not None else "not measured",
@@ -209,11 +215,12 @@ class CodegenContext:
         ports = [p for f in functions for p in f["inputs"]]
         return {
             "task": self.name, "TASK": self.name.upper(), "banner": self._comment_banner(),
-            "functions": functions, "statuses": STATUSES,
+            "functions": functions, "statuses": STATUSES, "checks": contract.CHECKS,
             "pivot_threshold": repr(PIVOT_THRESHOLD),
             "symmetry_tolerance": repr(SYMMETRY_TOLERANCE),
             "uses_positive": any(p["positive"] for p in ports),
             "uses_symmetric": any(p["symmetric"] for p in ports),
+            "uses_spd": any(p["spd"] or p["identity_plus_spd"] for p in ports),
             "nq": robot["nq"], "nv": robot["nv"],
             "frame": robot["frame"], "robot_source": robot["source"],
             "joints": [{**j, "lower": _c_limit(j["limits"]["lower"], "-INFINITY"),
