@@ -72,7 +72,7 @@ def draw_inputs(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generato
         if port.name == "q":
             value = pin.randomConfiguration(model, -np.pi * np.ones(model.nq),
                                             np.pi * np.ones(model.nq))
-        elif port.symmetric:
+        elif port.symmetric or port.spd or port.identity_plus_spd:
             value = _spd(rng, port.shape[0])
         elif port.positive:
             value = rng.uniform(0.5, 2.0, port.shape)

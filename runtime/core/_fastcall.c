@@ -7,10 +7,13 @@
  * the Python object) and the ports as tuples of (name, shape, offset in doubles). A call
  * fn(**inputs) then
  *   - copies exactly the manifest's float64 numpy arrays into the _in struct (column-major,
- *     any strides), calls eval and returns {name: new column-major array}, or
+ *     any strides), calls eval and returns {name: new column-major array} for a status >= 0
+ *     (0 OK, positive: degraded, the outputs kept), or
  *   - for anything else (positional arguments, other types, shapes or names, a negative
  *     status) calls fn._call(**inputs), the Python path, which validates, evaluates again
  *     and raises the error that names the input.
+ * Either way fn.last_status (a slot of this type, get/set from Python) holds the status eval
+ * returned last.
  * Hand-written because ctypes and numpy's Python API cost 0.1-0.3 us per step, about 3 us a
  * call (docs/performance.md). */
 #define PY_SSIZE_T_CLEAN
@@ -37,6 +40,7 @@ typedef struct {
   void* work;
   Py_ssize_t n_in, n_out;
   Port* ports; /* n_in inputs, then n_out outputs; NULL until _bind_fast */
+  int last_status; /* what eval returned last (also set by the Python path) */
 } FastCall;
 
 static void FastCall_dealloc(FastCall* self) {
@@ -83,7 +87,8 @@ static PyObject* fast_call(FastCall* self, PyObject* args, PyObject* kwargs) {
     PyObject* value = PyDict_GetItemWithError(kwargs, p->name);
     if (!value || !copy_in(p, value, self->in + p->offset)) return NULL;
   }
-  if (self->eval(self->in, self->out, self->work) < 0) return NULL;
+  self->last_status = self->eval(self->in, self->out, self->work);
+  if (self->last_status < 0) return NULL;
   result = PyDict_New();
   if (!result) return NULL;
   for (k = self->n_in; k < self->n_in + self->n_out; ++k) {
@@ -166,6 +171,30 @@ static PyObject* FastCall_bind(FastCall* self, PyObject* args) {
   Py_RETURN_NONE;
 }
 
+static PyObject* FastCall_get_last_status(FastCall* self, void* closure) {
+  (void)closure;
+  return PyLong_FromLong(self->last_status);
+}
+
+static int FastCall_set_last_status(FastCall* self, PyObject* value, void* closure) {
+  long status;
+  (void)closure;
+  if (!value) {
+    PyErr_SetString(PyExc_AttributeError, "last_status cannot be deleted");
+    return -1;
+  }
+  status = PyLong_AsLong(value);
+  if (status == -1 && PyErr_Occurred()) return -1;
+  self->last_status = (int)status;
+  return 0;
+}
+
+static PyGetSetDef FastCall_getset[] = {
+    {"last_status", (getter)FastCall_get_last_status, (setter)FastCall_set_last_status,
+     "the status the typed entry point returned on the latest call", NULL},
+    {NULL, NULL, NULL, NULL, NULL},
+};
+
 static PyMethodDef FastCall_methods[] = {
     {"_bind_fast", (PyCFunction)FastCall_bind, METH_VARARGS,
      "_bind_fast(eval, in, out, work, inputs, outputs): see runtime/_fastcall.c"},
@@ -181,6 +210,7 @@ static PyTypeObject FastCallType = {
     .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_BASETYPE,
     .tp_doc = "Base class of GeneratedFunction: the compiled call path (runtime/_fastcall.c)",
     .tp_methods = FastCall_methods,
+    .tp_getset = FastCall_getset,
     .tp_new = PyType_GenericNew,
 };
 

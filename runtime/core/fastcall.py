@@ -3,7 +3,9 @@
 ctypes and numpy's Python layer cost 0.1-0.3 us per step, about 3 us per call of a function
 with a few ports; this small CPython extension, the base class of ``GeneratedFunction``, does
 the same steps (look up each keyword, check dtype and shape, copy into the ``_in`` struct,
-call ``<task>_<fn>_eval``, build the output arrays) in C, as the object's own call slot.
+call ``<task>_<fn>_eval``, build the output arrays, for a status >= 0: a degraded, positive
+one included) in C, as the object's own call slot, and keeps the status in the slot
+``last_status``.
 It is compiled once per Python and numpy version into the build cache
 (``runtime.build.cache_dir``) with the Python and numpy headers. Where it cannot be built
 (no Python headers), ``extension()`` returns None and the Python path does the same work.

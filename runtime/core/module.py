@@ -8,6 +8,21 @@ calls, the compiled call path of ``runtime.fastcall``).
 A call goes straight to the typed C entry point ``<task>_<fn>_eval`` (no CasADi evaluator in
 between): inputs are validated and copied into one preallocated buffer laid out as the C
 ``_in`` struct, outputs are read from the ``_out`` buffer.
+
+Status (runtime/core/contract.py, read back from the manifest): a negative code raises
+(``InputError`` naming the input for NONFINITE_INPUT and INVALID_INPUT, ``StatusError``
+otherwise); 0 and a positive, degraded code (NOT_CONVERGED: a fixed-iteration solve did not
+reach its tolerance) return the outputs. The code is never hidden: after every call
+
+    out = mod["fn"](**inputs)
+    mod["fn"].last_status          # int: what the C returned (0 OK, > 0 degraded)
+    outs = mod["fn"].batch(**stacked)
+    mod["fn"].last_status          # int: the batch's code (most negative, else the largest)
+    mod["fn"].last_batch_status    # (K,) int array: each element's code
+
+``last_status`` is set on the compiled path too (it is a slot of its C type); both are also
+set before a negative status raises, so a failed batch shows every element's code.
+``fn.status_codes`` maps codes to labels.
 """
 
 from __future__ import annotations
@@ -26,6 +41,10 @@ from . import fastcall
 from .build import build
 
 DOUBLE = np.dtype(np.float64)
+# (check, shift of the identity, reason in the InputError) of the positive-definiteness checks
+SPD_CHECKS = (("spd", 0.0, "must be symmetric positive definite"),
+              ("identity_plus_spd", 1.0, "must be symmetric and I + K must be positive "
+                                         "definite"))
 
 
 class InputError(ValueError):
@@ -34,7 +53,7 @@ class InputError(ValueError):
 
 
 class StatusError(RuntimeError):
-    """A generated function returned a negative status."""
+    """A generated function returned a negative status (``.status``)."""
 
     def __init__(self, message: str, status: int):
         super().__init__(message)
@@ -49,8 +68,27 @@ class PortLayout:
     shape: tuple[int, ...]
     offset: int
     size: int
-    symmetric: bool = False
-    positive: bool = False
+    checks: tuple[str, ...] = ()  # the manifest's contract checks of the port
+
+    @property
+    def symmetric(self) -> bool:
+        return "symmetric" in self.checks
+
+    @property
+    def positive(self) -> bool:
+        return "positive" in self.checks
+
+    @property
+    def spd(self) -> bool:
+        return "spd" in self.checks
+
+    @property
+    def identity_plus_spd(self) -> bool:
+        return "identity_plus_spd" in self.checks
+
+    @property
+    def converged(self) -> bool:
+        return "converged" in self.checks
 
     def to_flat(self, value: np.ndarray) -> np.ndarray:
         """(…, *shape) -> (…, size), column-major within a sample."""
@@ -74,9 +112,8 @@ def _layouts(entries: list[dict[str, object]]) -> list[PortLayout]:
     for entry in entries:
         shape = tuple(int(s) for s in entry["shape"])  # type: ignore[attr-defined]
         size = int(np.prod(shape))
-        layouts.append(PortLayout(str(entry["name"]), shape, offset, size,
-                                  "symmetric" in entry.get("checks", ()),  # type: ignore[operator]
-                                  "positive" in entry.get("checks", ())))  # type: ignore[operator]
+        checks = tuple(str(c) for c in entry.get("checks", ()))  # type: ignore[attr-defined]
+        layouts.append(PortLayout(str(entry["name"]), shape, offset, size, checks))
         offset += size
     return layouts
 
@@ -112,11 +149,16 @@ class GeneratedFunction:
     inputs of the manifest's shapes are copied straight into the C input struct, the typed entry
     point is called and fresh column-major arrays come back. Anything else, and any negative
     status, goes through ``_call``: the same steps in Python, with ``_coerce`` for other types
-    and shapes and, on an error status, the InputError that names the input.
+    and shapes and, on an error status, the InputError that names the input. A positive
+    (degraded) status returns the outputs on both paths; ``last_status`` and
+    ``last_batch_status`` hold the codes (module docstring).
 
     ``contract`` is the manifest's ``"contract"`` entry (status codes, tolerances), written by
     the generator from ``runtime.core.contract``.
     """
+
+    last_status: int  # the code of the latest call or batch (a slot on the compiled path)
+    last_batch_status: np.ndarray  # (K,) codes of the latest batch
 
     def __init__(self, lib: ctypes.CDLL, task: str, name: str, spec: Mapping[str, object],
                  contract: Mapping[str, Any]):
@@ -125,6 +167,9 @@ class GeneratedFunction:
         self.spec = spec
         self.status_codes = {int(k): str(v) for k, v in contract["status_codes"].items()}
         self._symmetry_tolerance = float(contract["tolerances"]["symmetry_tolerance"])
+        self._pivot_threshold = float(contract["tolerances"]["pivot_threshold"])
+        self.last_status = 0
+        self.last_batch_status = np.zeros(0, dtype=np.intc)
         self.inputs = _layouts(spec["inputs"])  # type: ignore[arg-type]
         self.outputs = _layouts(spec["outputs"])  # type: ignore[arg-type]
         self._n_in = sum(p.size for p in self.inputs)
@@ -230,6 +275,7 @@ class GeneratedFunction:
                 value = self._coerce(port, value, batch=False)
             view[...] = value
         status = self._eval(*self._args)
+        self.last_status = status
         if status < 0:
             self._raise_for(status, inputs)
         record = np.ndarray((), self._out_dtype, self._out.copy())
@@ -249,20 +295,60 @@ class GeneratedFunction:
         self._raise_status(status)
 
     def _check_declared(self, inputs: dict[str, object]) -> None:
-        """InputError naming the first input that must be symmetric (or positive) and is not."""
+        """InputError naming the first input that fails its declared checks (positive,
+        symmetric, spd, identity_plus_spd), in the C's order, with the reason."""
         for port in self.inputs:
+            where = f"{self.task}.{self.name}: input '{port.name}'"
             if port.positive and not np.all(np.asarray(inputs[port.name], dtype=float) > 0):
-                raise InputError(f"{self.task}.{self.name}: input '{port.name}' must be "
-                                 f"positive, got {np.asarray(inputs[port.name]).tolist()}")
-            if port.symmetric:
-                A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
-                gap = np.abs(A - A.T)
-                if np.any(gap > self._symmetry_tolerance * (np.abs(A) + np.abs(A.T))):
-                    raise InputError(f"{self.task}.{self.name}: input '{port.name}' must be "
-                                     f"symmetric (largest |A - A^T| = {gap.max():.3g})")
+                raise InputError(f"{where} must be positive, got "
+                                 f"{np.asarray(inputs[port.name]).tolist()}")
+            if not (port.symmetric or port.spd or port.identity_plus_spd):
+                continue
+            A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
+            gap = np.abs(A - A.T)
+            asymmetric = bool(np.any(gap > self._symmetry_tolerance * (np.abs(A) + np.abs(A.T))))
+            if port.symmetric and asymmetric:
+                raise InputError(f"{where} must be symmetric (largest |A - A^T| = "
+                                 f"{gap.max():.3g})")
+            for check, shift, rule in SPD_CHECKS:
+                if check not in port.checks:
+                    continue
+                if asymmetric:
+                    raise InputError(f"{where} {rule} (not symmetric: largest |A - A^T| = "
+                                     f"{gap.max():.3g})")
+                failed = self._failed_pivot(A, shift)
+                if failed is not None:
+                    j, d, diag = failed
+                    raise InputError(f"{where} {rule} (LDL^T pivot {j} is {d:.3g}, its "
+                                     f"diagonal entry {diag:.3g}: needs > 0 and >= "
+                                     f"{self._pivot_threshold!r} of it)")
+
+    def _failed_pivot(self, A: np.ndarray, shift: float) -> tuple[int, float, float] | None:
+        """(j, d_j, diagonal entry) of the first LDL^T pivot of shift I + A (lower triangle)
+        that fails the C's test (d_j > 0 and d_j >= pivot_threshold (a_jj + shift)), by the
+        same operations in the same order as the generated helper; None if every one passes."""
+        n = A.shape[0]
+        L = np.array(A, dtype=float)
+        d = np.zeros(n)
+        for j in range(n):
+            diag = float(A[j, j]) + shift
+            dj = diag
+            for k in range(j):
+                dj -= L[j, k] * L[j, k] * d[k]
+            if not (dj > 0 and dj >= self._pivot_threshold * diag):
+                return j, float(dj), diag
+            d[j] = dj
+            for i in range(j + 1, n):
+                s = L[i, j]
+                for k in range(j):
+                    s -= L[i, k] * L[j, k] * d[k]
+                L[i, j] = s / dj
+        return None
 
     def batch(self, **inputs: object) -> dict[str, np.ndarray]:
-        """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape)."""
+        """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape).
+        A negative element raises StatusError naming it; degraded elements return their
+        outputs, with each element's code in ``last_batch_status``."""
         arrays = self._check(inputs, batch=True)
         count = next(iter(arrays.values())).shape[0]
         flat_in = np.empty((count, self._n_in), dtype=DOUBLE)
@@ -271,6 +357,8 @@ class GeneratedFunction:
         flat_out = np.empty((count, self._n_out), dtype=DOUBLE)
         status = np.zeros(count, dtype=np.intc)
         worst = self._batch(count, _ptr(flat_in), _ptr(flat_out), _ptr(self._work), _ptr(status))
+        self.last_batch_status = status
+        self.last_status = int(worst)
         if worst < 0:
             k = int(np.flatnonzero(status < 0)[0])
             self._raise_status(int(status[k]), f" (batch element {k})")
