@@ -28,9 +28,21 @@
  *   double_pendulum_coriolis_eval            <= 24 bytes
  *   double_pendulum_regressor_eval           <= 24 bytes
  *
- * Status codes (negative: refused, every output zero; positive: usable but degraded):
- * see DOUBLE_PENDULUM_STATUS_* below. The CasADi entry points behind these functions are declared
- * in double_pendulum_casadi.h (not needed to use this interface).
+ * Status codes (negative: refused, every output zero; positive: usable but degraded, the
+ * outputs kept): see DOUBLE_PENDULUM_STATUS_* below. A refusal takes precedence over a degraded code.
+ * The CasADi entry points behind these functions are declared in double_pendulum_casadi.h (not
+ * needed to use this interface).
+ *
+ * Checks, in this order in every *_eval (input checks input by input; a port's doc block
+ * says "checked: <name>" for the ones it declares; the first that fails decides the status):
+ *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
+ *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   pivot              output, else SINGULAR: the scalar output is >= 1e-12 (the smallest relative pivot)
+ *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
+ *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (checked last)
  */
 
 #include <stddef.h>
@@ -53,10 +65,11 @@ extern "C" {
 #define DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define DOUBLE_PENDULUM_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define DOUBLE_PENDULUM_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
+#define DOUBLE_PENDULUM_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define DOUBLE_PENDULUM_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 
 /* ---- Thresholds the checks use ---- */
-#define DOUBLE_PENDULUM_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
+#define DOUBLE_PENDULUM_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted (pivot, spd, identity_plus_spd) */
 #define DOUBLE_PENDULUM_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
 /* ---- What this folder holds ---- */
@@ -150,10 +163,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[24];
 } double_pendulum_dynamics_workspace;
-/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work, int* status);
 /* sizeof of double_pendulum_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_dynamics_sizeof(int which);
@@ -190,10 +204,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[18];
 } double_pendulum_inverse_dynamics_workspace;
-/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work, int* status);
 /* sizeof of double_pendulum_inverse_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_inverse_dynamics_sizeof(int which);
@@ -234,10 +249,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[13];
 } double_pendulum_coriolis_workspace;
-/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work, int* status);
 /* sizeof of double_pendulum_coriolis_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_coriolis_sizeof(int which);
@@ -276,10 +292,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[14];
 } double_pendulum_regressor_workspace;
-/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int double_pendulum_regressor_eval_batch(long n, const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work, int* status);
 /* sizeof of double_pendulum_regressor_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_regressor_sizeof(int which);

@@ -29,9 +29,21 @@
  *   panda_push_unknown_env_contact_eval      <= 88 bytes
  *   panda_push_special_basis_eval            <= 40 bytes
  *
- * Status codes (negative: refused, every output zero; positive: usable but degraded):
- * see PANDA_PUSH_STATUS_* below. The CasADi entry points behind these functions are declared
- * in panda_push_casadi.h (not needed to use this interface).
+ * Status codes (negative: refused, every output zero; positive: usable but degraded, the
+ * outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a degraded code.
+ * The CasADi entry points behind these functions are declared in panda_push_casadi.h (not
+ * needed to use this interface).
+ *
+ * Checks, in this order in every *_eval (input checks input by input; a port's doc block
+ * says "checked: <name>" for the ones it declares; the first that fails decides the status):
+ *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
+ *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   pivot              output, else SINGULAR: the scalar output is >= 1e-12 (the smallest relative pivot)
+ *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
+ *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (checked last)
  */
 
 #include <stddef.h>
@@ -54,10 +66,11 @@ extern "C" {
 #define PANDA_PUSH_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_PUSH_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define PANDA_PUSH_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define PANDA_PUSH_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair) or one that must be positive is not; outputs are zero */
+#define PANDA_PUSH_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define PANDA_PUSH_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 
 /* ---- Thresholds the checks use ---- */
-#define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted */
+#define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted (pivot, spd, identity_plus_spd) */
 #define PANDA_PUSH_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
 /* ---- What this folder holds ---- */
@@ -153,10 +166,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[190];
 } panda_push_dynamics_workspace;
-/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work, int* status);
 /* sizeof of panda_push_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_dynamics_sizeof(int which);
@@ -207,10 +221,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[49];
 } panda_push_contact_workspace;
-/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work, int* status);
 /* sizeof of panda_push_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_contact_sizeof(int which);
@@ -298,10 +313,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[258];
 } panda_push_unknown_env_control_workspace;
-/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work, int* status);
 /* sizeof of panda_push_unknown_env_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_unknown_env_control_sizeof(int which);
@@ -387,10 +403,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[157];
 } panda_push_unknown_env_contact_workspace;
-/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work, int* status);
 /* sizeof of panda_push_unknown_env_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_unknown_env_contact_sizeof(int which);
@@ -443,10 +460,11 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   casadi_int iw[1];
   casadi_real w[107];
 } panda_push_special_basis_workspace;
-/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative). */
+/* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
 int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work);
 /* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status. */
+   negative status, or where none is negative the largest (0: every input OK). */
 int panda_push_special_basis_eval_batch(long n, const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work, int* status);
 /* sizeof of panda_push_special_basis_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_special_basis_sizeof(int which);
