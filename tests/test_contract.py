@@ -20,8 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = sorted(p for p in (ROOT / "generated").iterdir() if p.is_dir())
 
 
-@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
-def test_manifest_and_header_carry_the_contract(folder):
+def assert_carries_the_contract(folder: Path) -> None:
     manifest = json.loads((folder / "manifest.json").read_text())
     assert manifest["contract"] == contract.manifest_entry()
     header = (folder / f"{folder.name}.h").read_text()
@@ -30,22 +29,93 @@ def test_manifest_and_header_carry_the_contract(folder):
     assert {k: int(v) for k, v in codes.items()} == {s.label: s.code for s in contract.STATUSES}
     assert f"#define {up}_PIVOT_THRESHOLD {contract.PIVOT_THRESHOLD!r} " in header
     assert f"#define {up}_SYMMETRY_TOLERANCE {contract.SYMMETRY_TOLERANCE!r} " in header
+    rules = header.split(" * Checks, in this order", 1)[1].split("*/", 1)[0]
+    assert re.findall(r"^ \*   (\w+) +(input|output), else (\w+): (.*)$", rules, re.M) == [
+        (c.name, c.applies_to, c.status, c.rule) for c in contract.CHECKS]
     source = (folder / f"{folder.name}.c").read_text()
     if "_SINGULAR; }" in source:
         assert f">= {contract.PIVOT_THRESHOLD!r})) {{" in source
     if "_symmetric(const" in source:
         assert f"<= {contract.SYMMETRY_TOLERANCE!r} * (fabs" in source
+    if "_spd(const" in source:
+        assert f"!(d >= {contract.PIVOT_THRESHOLD!r} * (a[j + n * j] + shift))" in source
     for spec in manifest["functions"].values():
         for port in spec["inputs"]:
             assert set(port["checks"]) <= set(contract.PORT_CHECKS["input"])
         for port in spec["outputs"]:
             assert set(port["checks"]) <= set(contract.PORT_CHECKS["output"])
+        wrapper = re.search(rf"\nint {spec['c_function']}\(.*?\n\}}", source, re.S)
+        assert wrapper
+        body = wrapper.group(0)
+        for port in spec["inputs"]:
+            for check, shift in (("spd", "0.0"), ("identity_plus_spd", "1.0")):
+                call = f"_spd(in->{port['name']}, {port['shape'][0]}, {shift}, l)"
+                assert (call in body) == (check in port["checks"]), (port["name"], check)
+        for port in spec["outputs"]:
+            guard = f"if (!(out->{port['name']}[0] == 1)) return {up}_STATUS_NOT_CONVERGED;"
+            assert (guard in body) == ("converged" in port["checks"]), port["name"]
+            if guard in body:  # the degraded flag comes after every refusal
+                assert body.index(guard) > body.index("_STATUS_NONFINITE_OUTPUT; }")
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
+def test_manifest_and_header_carry_the_contract(folder):
+    assert_carries_the_contract(folder)
+
+
+def test_the_probe_carries_the_new_checks(probe_folder):
+    """The test-only probe (tests/contract_probe.py) declares spd, identity_plus_spd and
+    converged: its wrapper has each check, its header the NOT_CONVERGED code."""
+    assert_carries_the_contract(probe_folder)
+    source = (probe_folder / "contract_probe.c").read_text()
+    assert "static int contract_probe_spd(const" in source
+    header = (probe_folder / "contract_probe.h").read_text()
+    assert "#define CONTRACT_PROBE_STATUS_NOT_CONVERGED (1)" in header
+
+
+def test_degraded_codes_are_positive_and_refusals_negative():
+    assert [s.label for s in contract.STATUSES if s.degraded] == ["NOT_CONVERGED"]
+    assert all(contract.STATUS_BY_LABEL[c.status].degraded == (c.name == "converged")
+               for c in contract.CHECKS)
+    assert "none defined yet" not in (contract.__doc__ or "")
+
+
+def test_ports_refuse_the_new_checks_where_they_cannot_apply():
+    """spd and identity_plus_spd only on a square input, converged only on a scalar output;
+    each on the wrong side is refused by Signature and by the CodegenContext."""
+    import casadi as cs
+
+    from hybridgen.derive.codegen import CodegenContext
+    from hybridgen.derive.ports import Port, Signature
+
+    def port(*checks):
+        return Port("1", "k", "test", "test port", checks=checks)
+
+    sig = Signature("f")
+    for check in ("spd", "identity_plus_spd"):
+        with pytest.raises(ValueError, match=f"{check} input 'K' must be square, got 2 x 3"):
+            sig.input("K", 2, 3, port(check))
+        with pytest.raises(ValueError, match="output 'y' cannot have the check"):
+            sig.output("y", cs.SX.eye(2), port(check))
+    with pytest.raises(ValueError, match="converged output 'c' must be a scalar, got 2 x 1"):
+        sig.output("c", cs.SX.zeros(2), port("converged"))
+    with pytest.raises(ValueError, match="input 'x' cannot have the check"):
+        sig.input("x", 1, port("converged"))
+    with pytest.raises(ValueError, match="not in the contract"):
+        port("positive_definite")
+    x = cs.SX.sym("x", 2, 2)
+    ctx = CodegenContext("t", "t", {})
+    fn = cs.Function("f", [x], [x[0, 0]], ["K"], ["c"])
+    with pytest.raises(ValueError, match="output 'c' cannot have the checks \\['spd'\\]"):
+        ctx.add(fn, {"K": port(), "c": port("spd")}, "test")
+    with pytest.raises(ValueError, match="input 'K' cannot have the checks \\['converged'\\]"):
+        ctx.add(fn, {"K": port("converged"), "c": port()}, "test")
 
 
 def test_no_other_module_writes_a_status_number_or_the_contract_tolerances():
     """Status codes and the contract's tolerances are literals in contract.py only (tests and
     generated/ excepted)."""
-    pattern = re.compile(r"STATUS_\w+ *= *-?\d|\b-[1-6]: *\"[A-Z_]+\"|1e-9 \* \(np.abs")
+    pattern = re.compile(r"STATUS_\w+ *= *-?\d|\b-?[1-6]: *\"[A-Z_]+\"|1e-9 \* \(np.abs")
     offenders = []
     for path in list((ROOT / "derive").rglob("*.py")) + list((ROOT / "runtime").rglob("*.py")):
         if path.name == "contract.py":

@@ -210,3 +210,23 @@ def test_a_urdf_without_limits_gets_unbounded_entries():
     source = (folder / "double_pendulum.c").read_text()
     assert '{"joint1", DOUBLE_PENDULUM_JOINT_REVOLUTE, 0, 0, -INFINITY, INFINITY, INFINITY, ' \
            'INFINITY}' in source
+
+
+@pytest.mark.parametrize("language", ["c99", "c++17"])
+def test_probe_header_compiles_alone_and_documents_its_checks(probe_folder, language, tmp_path):
+    """The test-only probe (tests/contract_probe.py: spd, identity_plus_spd, converged): its
+    header compiles alone, its source under the strict flags with -Wvla (the LDL^T helper's
+    array is sized at generation), and the doc block names each port's check."""
+    test_header_compiles_alone(probe_folder, "{}.h", language, tmp_path)
+    test_every_port_is_documented_in_its_block(probe_folder)
+    proc = subprocess.run([compiler(), "-std=c99", "-O2", "-Wvla", *WARN, f"-I{probe_folder}",
+                           "-c", str(probe_folder / "contract_probe.c"), "-o",
+                           str(tmp_path / "probe.o")], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr
+    text = (probe_folder / "contract_probe.h").read_text()
+    block = text.split("/* ==== contract_probe_gains(", 1)[1].split("*/", 1)[0]
+    for port, check in (("K_P", "spd"), ("K_F", "identity_plus_spd"), ("converged", "converged")):
+        entry = re.split(r"\n \*   (?! )", block.split(f"  {port}[", 1)[1])[0]
+        assert f"checked: {check}" in entry, port
+    assert "positive: degraded" in text and "or where none is negative the largest" in text

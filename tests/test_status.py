@@ -2,11 +2,17 @@
 
 Parametrised from the manifests (generated/*/manifest.json), so a new function, input or check
 is covered without editing this file: NONFINITE_INPUT (-2) for every input, INVALID_INPUT (-6)
-for every input declared "symmetric" or "positive", SINGULAR (-5) for every function with a
-"pivot" output (a recipe per function kind below; a kind without one fails), NULL_POINTER (-1)
-for every entry point, NONFINITE_OUTPUT (-3) wherever an overflowing input reaches it.
-EVAL_FAILED (-4) is unreachable: CasADi's SX kernels have no failing path (checked on the C
-text below), so it is asserted absent rather than faked.
+for every input declared "symmetric", "positive", "spd" or "identity_plus_spd", SINGULAR (-5)
+for every function with a "pivot" output (a recipe per function kind below; a kind without one
+fails), NULL_POINTER (-1) for every entry point, NONFINITE_OUTPUT (-3) wherever an overflowing
+input reaches it, NOT_CONVERGED (+1, outputs kept) for every function with a "converged" output
+(a recipe per function kind; skipped per task where no port declares it, which today is every
+committed task). EVAL_FAILED (-4) is unreachable: CasADi's SX kernels have no failing path
+(checked on the C text below), so it is asserted absent rather than faked.
+
+The checks no committed task declares yet (spd, identity_plus_spd, converged) are also driven
+on the test-only ``contract_probe`` (tests/contract_probe.py), generated into a temporary
+folder, so that every status of the contract is reached by some test (asserted below).
 
 The C is called through ctypes on the task's library (``<task>_<fn>_eval`` and
 ``_eval_batch``), with the output buffer pre-filled with a non-zero pattern so that "every
@@ -22,11 +28,13 @@ from collections.abc import Callable
 from functools import cache
 from pathlib import Path
 
+import contract_probe
 import numpy as np
 import pytest
 
 from hybridgen.runtime import GeneratedFunction, GeneratedModule, InputError, StatusError, load
 from hybridgen.runtime.core.contract import STATUS_BY_LABEL
+from hybridgen.runtime.core.module import _fast_base
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFESTS = {p.parent.name: json.loads(p.read_text())
@@ -51,6 +59,10 @@ def _has_pivot(spec: dict) -> bool:
     return any("pivot" in p["checks"] for p in spec["outputs"])
 
 
+def _has_converged(spec: dict) -> bool:
+    return any("converged" in p["checks"] for p in spec["outputs"])
+
+
 @cache
 def module(task: str) -> GeneratedModule:
     return load(ROOT / "generated" / task)
@@ -71,14 +83,14 @@ def function(task: str, fn: str) -> GeneratedFunction:
 
 def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndarray]]:
     """SAMPLES seeded input sets the function accepts (status OK, checked by
-    test_valid_inputs_are_accepted): symmetric inputs SPD, positive ones in [0.5, 2], the rest
-    in [-1, 1]."""
+    test_valid_inputs_are_accepted): symmetric, spd and identity_plus_spd inputs SPD, positive
+    ones in [0.5, 2], the rest in [-1, 1]."""
     rng = np.random.default_rng(seed)
     samples = []
     for _ in range(SAMPLES):
         values = {}
         for port in fn.inputs:
-            if port.symmetric:
+            if port.symmetric or port.spd or port.identity_plus_spd:
                 W = rng.standard_normal(port.shape)
                 values[port.name] = W @ W.T + port.shape[0] * np.eye(port.shape[0])
             elif port.positive:
@@ -89,9 +101,11 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
     return samples
 
 
-def c_batch(task: str, fn: GeneratedFunction, samples: list[dict[str, np.ndarray]]
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """(status per sample, flat outputs per sample) from ``<task>_<fn>_eval_batch``."""
+def c_batch(task: str, fn: GeneratedFunction, samples: list[dict[str, np.ndarray]],
+            lib: ctypes.CDLL | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(status per sample, flat outputs per sample) from ``<task>_<fn>_eval_batch`` (in
+    ``lib``, by default the library of generated/<task>)."""
+    lib = library(task) if lib is None else lib
     flat_in = np.zeros((len(samples), sum(p.size for p in fn.inputs)))
     for k, values in enumerate(samples):
         for port in fn.inputs:
@@ -99,18 +113,19 @@ def c_batch(task: str, fn: GeneratedFunction, samples: list[dict[str, np.ndarray
                 np.asarray(values[port.name], dtype=float))
     flat_out = np.full((len(samples), sum(p.size for p in fn.outputs)), FILL)
     status = np.full(len(samples), 99, dtype=np.intc)
-    batch = getattr(library(task), str(fn.spec["c_function"]) + "_batch")
+    batch = getattr(lib, str(fn.spec["c_function"]) + "_batch")
     batch.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 4
     batch.restype = ctypes.c_int
-    work = np.zeros(workspace_doubles(task, fn))
+    work = np.zeros(workspace_doubles(task, fn, lib))
     worst = batch(len(samples), flat_in.ctypes.data, flat_out.ctypes.data, work.ctypes.data,
                   status.ctypes.data)
-    assert worst == status.min()
+    assert worst == (status.min() if status.min() < 0 else status.max())  # the header's rule
     return status, flat_out
 
 
-def workspace_doubles(task: str, fn: GeneratedFunction) -> int:
-    sizeof = getattr(library(task), str(fn.spec["casadi_function"]) + "_sizeof")
+def workspace_doubles(task: str, fn: GeneratedFunction, lib: ctypes.CDLL | None = None) -> int:
+    sizeof = getattr(library(task) if lib is None else lib,
+                     str(fn.spec["casadi_function"]) + "_sizeof")
     sizeof.argtypes = [ctypes.c_int]
     sizeof.restype = ctypes.c_size_t
     return (sizeof(2) + 7) // 8
@@ -238,6 +253,23 @@ CONSTANT_PIVOT = {
 }
 
 
+@pytest.mark.parametrize(("task", "fn_name", "port"),
+                         _inputs("spd") + _inputs("identity_plus_spd"))
+def test_not_positive_definite_input_is_refused_and_named(task, fn_name, port):
+    """An input declared "spd" or "identity_plus_spd" made indefinite (its (0, 0) entry set to
+    -2: a_00 < 0, and 1 + k_00 < 0) -> INVALID_INPUT, outputs zero, InputError naming it."""
+    fn = function(task, fn_name)
+    samples = []
+    for base in valid_inputs(fn):
+        value = np.array(base[port])
+        value[0, 0] = -2.0
+        samples.append({**base, port: value})
+    status, out = c_batch(task, fn, samples)
+    assert_refused(status, out, "INVALID_INPUT")
+    with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
+        fn(**samples[0])
+
+
 @pytest.mark.parametrize(("task", "fn_name"), _functions(_has_pivot))
 def test_singular_factorisation_is_refused(task, fn_name):
     """A recipe per function kind drives the guarded pivot ratio below 1e-12 -> SINGULAR with
@@ -259,6 +291,32 @@ def test_singular_factorisation_is_refused(task, fn_name):
     with pytest.raises(StatusError) as err:
         fn(**samples[0])
     assert err.value.status == CODE["SINGULAR"]
+
+
+# Function kind -> an input change that makes its fixed-iteration solve stop short of its
+# tolerance (NOT_CONVERGED). No committed function has a "converged" output yet; the
+# contract_probe's recipe is in test_probe_not_converged_keeps_the_outputs.
+NOT_CONVERGED_RECIPES: dict[str, Callable[[dict], dict]] = {}
+
+
+@pytest.mark.parametrize("task", sorted(MANIFESTS))
+def test_not_converged_is_reported_with_outputs_kept(task):
+    """A recipe per function kind with a "converged" output -> NOT_CONVERGED (+1) with the
+    outputs kept (finite, not zero) and the runtime returning them with ``last_status`` 1; a
+    function kind with a converged output and no recipe fails. Skipped for a task where no port
+    declares "converged"."""
+    fns = [fn for fn, spec in MANIFESTS[task]["functions"].items() if _has_converged(spec)]
+    if not fns:
+        pytest.skip(f"{task}: no output declares 'converged'")
+    for fn_name in fns:
+        assert fn_name in NOT_CONVERGED_RECIPES, f"{task}.{fn_name}: converged, no recipe"
+        fn = function(task, fn_name)
+        samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
+        status, out = c_batch(task, fn, samples)
+        assert (status == CODE["NOT_CONVERGED"]).all(), status
+        assert np.isfinite(out).all() and (out != FILL).any()
+        fn(**samples[0])
+        assert fn.last_status == CODE["NOT_CONVERGED"]
 
 
 # (task, function) whose outputs stay finite when any one input (other than a symmetric one)
@@ -284,7 +342,7 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
     fn = function(task, fn_name)
     reached = []
     for port in fn.inputs:
-        if port.symmetric:
+        if port.symmetric or port.spd or port.identity_plus_spd:
             continue
         samples = [{**values, port.name: values[port.name] * 1e200}
                    for values in valid_inputs(fn)]
@@ -354,3 +412,208 @@ def test_header_says_eval_failed_is_unreachable():
     header = (ROOT / "generated" / "panda" / "panda.h").read_text()
     line = next(ln for ln in header.splitlines() if "STATUS_EVAL_FAILED" in ln)
     assert "never" in line or "unreachable" in line
+
+
+# --- the test-only contract_probe (tests/contract_probe.py): the checks no committed task
+# declares yet. gains(x, K_P spd, K_F identity_plus_spd) -> (y, converged = (x < 1)).
+
+K_P = np.array([[2.0, 0.5], [0.5, 1.0]])
+
+
+def probe(probe_module) -> tuple[GeneratedFunction, ctypes.CDLL]:
+    return probe_module["gains"], ctypes.CDLL(str(probe_module.library_path))
+
+
+def probe_inputs(x: float = 0.5, K_P: np.ndarray = K_P, K_F: np.ndarray | None = None
+                 ) -> dict[str, np.ndarray]:
+    return {"x": np.array([x]), "K_P": np.array(K_P, dtype=float),
+            "K_F": np.zeros((2, 2)) if K_F is None else np.array(K_F, dtype=float)}
+
+
+def test_probe_declares_the_new_checks(probe_module):
+    spec = probe_module.manifest["functions"]["gains"]
+    checks = {p["name"]: p["checks"] for p in spec["inputs"] + spec["outputs"]}
+    assert checks == {"x": [], "K_P": ["spd"], "K_F": ["identity_plus_spd"], "y": [],
+                      "converged": ["converged"]}
+
+
+def test_probe_valid_inputs_are_accepted(probe_module):
+    fn, lib = probe(probe_module)
+    samples = valid_inputs(fn)
+    status, out = c_batch(contract_probe.TASK, fn, samples, lib)
+    assert (status == CODE["OK"]).all(), status
+    for values in samples:
+        out = fn(**values)
+        assert fn.last_status == CODE["OK"]
+        assert np.allclose(out["y"], contract_probe.expected_y(values["x"][0], values["K_P"],
+                                                               values["K_F"]), rtol=1e-14)
+
+
+# (name, K_P) that must be refused: the regex the InputError matches after "input 'K_P' ".
+SPD_REFUSED = {
+    "not symmetric": ([[2.0, 1.0], [0.0, 2.0]], r"must be symmetric positive definite \(not "
+                                                r"symmetric"),
+    "indefinite": ([[1.0, 0.0], [0.0, -1.0]], r"must be symmetric positive definite \(LDL\^T "
+                                               r"pivot 1 is -1"),
+    "negative definite": (-K_P, r"must be symmetric positive definite \(LDL\^T pivot 0"),
+    "singular": ([[1.0, 1.0], [1.0, 1.0]], r"must be symmetric positive definite \(LDL\^T "
+                                            r"pivot 1 is 0,"),
+    "zero": (np.zeros((2, 2)), r"must be symmetric positive definite"),
+    # relative pivot 1e-13 / (1 + 1e-13): positive, but below the 1e-12 threshold
+    "nearly singular": ([[1.0, 1.0], [1.0, 1.0 + 1e-13]], r"must be symmetric positive "
+                                                          r"definite \(LDL\^T pivot 1"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SPD_REFUSED))
+def test_probe_spd_input_is_refused_and_named(probe_module, case):
+    """Not symmetric, indefinite, singular or below the relative pivot threshold ->
+    INVALID_INPUT with every output zero (C), InputError naming K_P with the reason
+    (Python, both call paths)."""
+    fn, lib = probe(probe_module)
+    value, reason = SPD_REFUSED[case]
+    bad = probe_inputs(K_P=value)
+    status, out = c_batch(contract_probe.TASK, fn, [bad, bad], lib)
+    assert_refused(status, out, "INVALID_INPUT")
+    for call in (fn, fn._call):
+        with pytest.raises(InputError, match=f"input 'K_P' {reason}"):
+            call(**bad)
+        assert fn.last_status == CODE["INVALID_INPUT"]
+
+
+def test_probe_spd_accepts_above_the_threshold_and_refuses_nan(probe_module):
+    """A relative pivot of 1e-10 (100 x the threshold) passes; NaN in K_P is NONFINITE_INPUT
+    (the finiteness check comes first), named."""
+    fn, lib = probe(probe_module)
+    near = probe_inputs(K_P=[[1.0, 1.0], [1.0, 1.0 + 1e-10]])
+    status, _ = c_batch(contract_probe.TASK, fn, [near], lib)
+    assert (status == CODE["OK"]).all()
+    fn(**near)
+    assert fn.last_status == CODE["OK"]
+    for index in (0, 1, 3):
+        K = K_P.copy()
+        K.flat[index] = np.nan
+        status, out = c_batch(contract_probe.TASK, fn, [probe_inputs(K_P=K)], lib)
+        assert_refused(status, out, "NONFINITE_INPUT")
+        with pytest.raises(InputError, match="input 'K_P' is not finite"):
+            fn(**probe_inputs(K_P=K))
+
+
+@pytest.mark.parametrize(("K_F", "accepted"), [
+    (np.zeros((2, 2)), True),                      # K_F = 0 is allowed
+    (-0.5 * np.eye(2), True),
+    ([[0.3, 0.2], [0.2, -0.4]], True),             # indefinite K, I + K positive definite
+    ((1e-10 - 1) * np.eye(2), True),               # I + K = 1e-10 I: relative pivot 1
+    (-np.eye(2), False),                           # I + K = 0
+    (-2 * np.eye(2), False),
+    ([[0.0, 0.0], [0.0, -1.0]], False),            # I + K singular
+    ([[0.0, 1.0], [1.0, 0.0]], False),             # I + K = [[1, 1], [1, 1]]
+])
+def test_probe_identity_plus_spd(probe_module, K_F, accepted):
+    """K_F passes where I + K_F is positive definite (K_F = 0 and -0.5 I included) and is
+    refused otherwise (-I, -2 I): INVALID_INPUT, outputs zero, InputError naming K_F."""
+    fn, lib = probe(probe_module)
+    values = probe_inputs(K_F=K_F)
+    status, out = c_batch(contract_probe.TASK, fn, [values], lib)
+    if accepted:
+        assert (status == CODE["OK"]).all(), status
+        fn(**values)
+        assert fn.last_status == CODE["OK"]
+        return
+    assert_refused(status, out, "INVALID_INPUT")
+    for call in (fn, fn._call):
+        with pytest.raises(InputError, match=r"input 'K_F' must be symmetric and I \+ K must "
+                                             r"be positive definite \(LDL"):
+            call(**values)
+
+
+def test_probe_identity_plus_spd_must_be_symmetric(probe_module):
+    fn, lib = probe(probe_module)
+    values = probe_inputs(K_F=[[0.0, 0.5], [0.0, 0.0]])
+    status, out = c_batch(contract_probe.TASK, fn, [values], lib)
+    assert_refused(status, out, "INVALID_INPUT")
+    with pytest.raises(InputError, match=r"input 'K_F' must be symmetric and I \+ K must be "
+                                         r"positive definite \(not symmetric"):
+        fn(**values)
+
+
+def test_probe_not_converged_keeps_the_outputs(probe_module, monkeypatch):
+    """converged = 0 (x >= 1) -> NOT_CONVERGED (+1) with the outputs kept: in C (the batch
+    entry point, per element; its return is the largest code where none is negative), on the
+    compiled single-call path (which must not fall back to the Python path), on the Python
+    (ctypes) path and in .batch, each with the status visible in last_status and
+    last_batch_status."""
+    fn, lib = probe(probe_module)
+    xs = (0.5, 2.0, 1.0)
+    samples = [probe_inputs(x=x, K_F=-0.5 * np.eye(2)) for x in xs]
+    expected = [contract_probe.expected_y(x, K_P, -0.5 * np.eye(2)) for x in xs]
+    status, out = c_batch(contract_probe.TASK, fn, samples, lib)
+    assert status.tolist() == [CODE["OK"], CODE["NOT_CONVERGED"], CODE["NOT_CONVERGED"]]
+    y = fn.outputs[0]
+    for k in range(3):
+        assert np.allclose(out[k, y.offset : y.offset + y.size], expected[k], rtol=1e-14)
+    assert out[:, -1].tolist() == [1.0, 0.0, 0.0]
+
+    compiled = isinstance(fn, (_fast_base() or ()))
+    if compiled:
+        def no_fallback(**inputs):
+            raise AssertionError("a degraded status fell back to the Python path")
+        monkeypatch.setattr(fn, "_call", no_fallback)
+    paths = [fn] + ([type(fn)._call.__get__(fn)] if compiled else [fn._call])
+    for call in paths:
+        for values, want, x in zip(samples, expected, xs, strict=True):
+            fn.last_status = 99
+            result = call(**values)
+            assert fn.last_status == (CODE["OK"] if x < 1 else CODE["NOT_CONVERGED"])
+            assert np.allclose(result["y"], want, rtol=1e-14)
+            assert result["converged"].tolist() == [1.0 if x < 1 else 0.0]
+    monkeypatch.undo()
+
+    stacked = {name: np.stack([v[name] for v in samples]) for name in samples[0]}
+    outs = fn.batch(**stacked)
+    assert fn.last_batch_status.tolist() == status.tolist()
+    assert fn.last_status == CODE["NOT_CONVERGED"]
+    assert np.allclose(outs["y"], np.array(expected), rtol=1e-14)
+    outs = fn.batch(**{name: v[:1] for name, v in stacked.items()})
+    assert fn.last_status == CODE["OK"] and fn.last_batch_status.tolist() == [CODE["OK"]]
+
+
+def test_probe_refusal_takes_precedence_over_not_converged(probe_module):
+    """x = 1e200 overflows y (x^2) while converged = 0: NONFINITE_OUTPUT with every output
+    zero, not NOT_CONVERGED; in a batch with a degraded element the refusal is the batch's
+    code, .batch raises naming the element and last_batch_status shows every element's."""
+    fn, lib = probe(probe_module)
+    overflow = probe_inputs(x=1e200)
+    status, out = c_batch(contract_probe.TASK, fn, [overflow], lib)
+    assert_refused(status, out, "NONFINITE_OUTPUT")
+    with pytest.raises(StatusError) as err:
+        fn(**overflow)
+    assert err.value.status == CODE["NONFINITE_OUTPUT"] == fn.last_status
+    samples = [probe_inputs(x=2.0), probe_inputs(x=0.5), probe_inputs(K_P=-K_P)]
+    status, _ = c_batch(contract_probe.TASK, fn, samples, lib)  # asserts the batch's return
+    stacked = {name: np.stack([v[name] for v in samples]) for name in samples[0]}
+    with pytest.raises(StatusError, match=r"\(batch element 2\): status -6"):
+        fn.batch(**stacked)
+    assert fn.last_status == CODE["INVALID_INPUT"]
+    assert fn.last_batch_status.tolist() == [CODE["NOT_CONVERGED"], CODE["OK"],
+                                             CODE["INVALID_INPUT"]] == status.tolist()
+
+
+# Every status of the contract and the test that reaches it ("unreachable": asserted so).
+REACHED_BY = {
+    "OK": "test_valid_inputs_are_accepted",
+    "NULL_POINTER": "test_null_pointers_are_refused",
+    "NONFINITE_INPUT": "test_nonfinite_input_is_refused_and_named",
+    "NONFINITE_OUTPUT": "test_overflowing_input_gives_nonfinite_output",
+    "EVAL_FAILED": "test_eval_failed_is_unreachable_casadi_kernels_always_return_zero",
+    "SINGULAR": "test_singular_factorisation_is_refused",
+    "INVALID_INPUT": "test_asymmetric_input_is_refused_and_named",
+    "NOT_CONVERGED": "test_probe_not_converged_keeps_the_outputs",
+}
+
+
+def test_every_status_of_the_contract_has_its_test():
+    """A status added to the contract without a test here fails."""
+    assert set(REACHED_BY) == set(CODE)
+    for test in REACHED_BY.values():
+        assert callable(globals()[test]), test
