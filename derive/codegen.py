@@ -41,6 +41,7 @@ from hybridgen.runtime.core import contract
 from hybridgen.runtime.core.contract import PIVOT_THRESHOLD, STATUSES, SYMMETRY_TOLERANCE
 
 from . import c_text, stack_usage
+from . import environment as environment_table
 from .models import Robot
 from .ports import Port
 from .schemes import DERIVATIONS
@@ -350,6 +351,8 @@ def generate(task: Task, out_dir: str | Path) -> Path:
         header["contact"] = entry
     if task.surface is not None:
         header["surface"] = describe(task.surface)
+    if task.environment is not None:
+        header["environment"] = environment_table.describe(task.environment)
     if task.grasp is not None:
         g = task.grasp
         header["grasp"] = {

@@ -72,22 +72,26 @@ class SurfaceSpec:
         return len(self.u)
 
 
-def _parse(text: Any, symbols: Mapping[str, sp.Symbol], where: str) -> sp.Expr:
+def parse_expression(text: Any, symbols: Mapping[str, sp.Symbol], where: str,
+                     error: type[ValueError] | None = None) -> sp.Expr:
+    """A number or a sympy-parsable string in ``symbols`` (only), with the functions CasADi
+    can evaluate; ``error`` (default SurfaceError) with ``where`` in the message otherwise."""
+    error = error or SurfaceError
     if isinstance(text, int | float) and not isinstance(text, bool):
         return sp.Float(text) if isinstance(text, float) else sp.Integer(text)
     if not isinstance(text, str):
-        raise SurfaceError(f"{where}: an expression (string or number) expected, got {text!r}")
+        raise error(f"{where}: an expression (string or number) expected, got {text!r}")
     try:
         expr = sp.sympify(text, locals=dict(symbols), convert_xor=True)
     except (sp.SympifyError, SyntaxError, TypeError) as exc:
-        raise SurfaceError(f"{where}: cannot parse '{text}': {exc}") from exc
+        raise error(f"{where}: cannot parse '{text}': {exc}") from exc
     unknown = {s.name for s in expr.free_symbols} - set(symbols)
     if unknown:
-        raise SurfaceError(f"{where}: unknown name(s) {sorted(unknown)} in '{text}' "
+        raise error(f"{where}: unknown name(s) {sorted(unknown)} in '{text}' "
                            f"(parameters and constants: {sorted(symbols)})")
     for fn in expr.atoms(sp.Function):
         if type(fn).__name__ not in _CASADI:
-            raise SurfaceError(f"{where}: function '{type(fn).__name__}' is not supported "
+            raise error(f"{where}: function '{type(fn).__name__}' is not supported "
                                f"(supported: {sorted(_CASADI)})")
     return expr
 
@@ -158,7 +162,8 @@ def parse_surface(table: Mapping[str, Any], where: str = "surface") -> SurfaceSp
     if not isinstance(phi_src, list) or len(phi_src) != m:
         raise SurfaceError(f"{where}.phi: {m} expressions expected for space '{space}'")
     # symbolic in the constants while sympy works (floats defeat simplification), numbers after
-    phi = sp.Matrix([_parse(e, symbols, f"{where}.phi[{i}]") for i, e in enumerate(phi_src)])
+    phi = sp.Matrix([parse_expression(e, symbols, f"{where}.phi[{i}]")
+                     for i, e in enumerate(phi_src)])
     J_r = phi.jacobian(sp.Matrix(u))
     domain = _domain(table.get("domain", {}), names, where)
     normals = table.get("normals")
@@ -175,7 +180,7 @@ def parse_surface(table: Mapping[str, Any], where: str = "surface") -> SurfaceSp
                 isinstance(col, list) and len(col) == m for col in normals):
             raise SurfaceError(f"{where}.normals: {m - r} columns of {m} expressions, or "
                                "\"numeric\", expected")
-        B = sp.Matrix.hstack(*[sp.Matrix([_parse(e, symbols, f"{where}.normals[{k}][{i}]")
+        B = sp.Matrix.hstack(*[sp.Matrix([parse_expression(e, symbols, f"{where}.normals[{k}][{i}]")
                                           for i, e in enumerate(col)])
                                for k, col in enumerate(normals)])
         residual = (J_r.T * B).applyfunc(sp.simplify)
@@ -273,5 +278,5 @@ def describe(spec: SurfaceSpec) -> dict[str, Any]:
     }
 
 
-__all__ = ["SurfaceError", "SurfaceSpec", "describe", "matrix_to_casadi", "parse_surface",
-           "to_casadi"]
+__all__ = ["SurfaceError", "SurfaceSpec", "describe", "matrix_to_casadi", "parse_expression",
+           "parse_surface", "to_casadi"]

@@ -36,6 +36,12 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     mass = 0.02
     inertia = [ixx, iyy, izz, ixy, ixz, iyz]
 
+    [environment]                      # optional: a dynamic environment of paper 003
+    dynamic = ["theta"]                # s_D; kinematic = [...] for s_K (environment.py)
+    pose = ["cx + rho*cos(theta)", ...]   # Gamma(s): position and roll-pitch-yaw
+    inertia = [["I_c"]]                # B_E(s_D); bias = ["b_c*theta_dot"] for n_E
+    parameters = { I_c = 0.02, b_c = 0.1 }
+
     [codegen]
     functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 
@@ -55,13 +61,15 @@ from pathlib import Path
 from typing import Any
 
 from .contact import ContactError, ContactSpec, parse_contact
+from .environment import EnvironmentSpec, EnvironmentTableError, parse_environment
 from .errors import TaskError
 from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
 from .surfaces import SurfaceError, SurfaceSpec, parse_surface
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
-_TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "codegen"}
+_TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "environment",
+             "codegen"}
 _ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload"}
 _PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
@@ -83,6 +91,7 @@ class Task:
     contact: ContactSpec | None = None
     surface: SurfaceSpec | None = None
     grasp: GraspSpec | None = None
+    environment: EnvironmentSpec | None = None
     path: str = ""
 
     @property
@@ -215,6 +224,13 @@ def load_task(path: str | Path) -> Task:
         except GraspError as exc:
             raise TaskError(f"{path}: {exc}") from exc
 
+    environment = None
+    if "environment" in data:
+        try:
+            environment = parse_environment(_get(data, "environment", dict, "", path))
+        except EnvironmentTableError as exc:
+            raise TaskError(f"{path}: {exc}") from exc
+
     codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
     _check_keys(codegen, _CODEGEN_KEYS, "codegen.", path)
     functions = (
@@ -234,6 +250,7 @@ def load_task(path: str | Path) -> Task:
         contact=contact,
         surface=surface,
         grasp=grasp,
+        environment=environment,
         path=str(path),
     )
 

@@ -14,7 +14,13 @@ from typing import TYPE_CHECKING
 from .. import robot
 from ..errors import TaskError
 from ..ports import Derivation
-from . import constraint_surface, general_contact, multifinger, unknown_environment
+from . import (
+    constraint_surface,
+    dynamic_environment,
+    general_contact,
+    multifinger,
+    unknown_environment,
+)
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -42,7 +48,7 @@ def _registry(*groups: Iterable[Derivation]) -> Registry:
 
 DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
-    constraint_surface.DERIVATIONS, multifinger.DERIVATIONS)
+    constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:

@@ -305,6 +305,8 @@ class GeneratedFunction:
             if not (port.symmetric or port.spd or port.identity_plus_spd):
                 continue
             A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
+            if A.ndim < 2:  # a 1 x 1 matrix: the manifest writes its shape as (1,)
+                A = A.reshape(1, 1)
             gap = np.abs(A - A.T)
             asymmetric = bool(np.any(gap > self._symmetry_tolerance * (np.abs(A) + np.abs(A.T))))
             if port.symmetric and asymmetric:

@@ -1,0 +1,400 @@
+"""Paper 003 (De Luca–Manes) on the generated C: the environment terms against the task's
+sympy expressions, the coupled dynamics (10)–(11) against the independent KKT plant
+(runtime.simulation.CoupledPlant on Pinocchio), the filters (17), the Gauss–Newton fit
+(18)–(19), the closed loops (21) and (23) of both laws on the plant, and the refusals.
+
+States are seeded: s near a reference point of each task, the robot placed at Γ(s) by Newton
+on Pinocchio's kinematics, random joint rates projected onto J q̇ = T ṡ, random torques.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridgen.derive.errors import TaskError
+from hybridgen.derive.schemes import check_task
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime.scenarios.environments import SpecEnvironment, robot_on_environment
+from hybridgen.runtime.simulation import CoupledPlant, State
+
+from conftest import record_error
+from reference import rel_err
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {  # task: (q near the reference point, s at the reference point, s spread)
+    "ur5_crank": (np.array([0, -1.2, 1.5, -0.3, 1.57, 0]), np.array([0.0, 0.0]), 0.4),
+    "ur5_spring_plate": (np.array([0.3, -1.6, 1.6, -1.57, -1.57, 0]),
+                         np.array([0.0, 0.421, 0.245, 0.0]), 0.03),
+    "panda_rigid_plane": (np.array([0, -0.3, 0, -2.2, 0, 2.0, 0.785]),
+                          np.array([0.48, 0.0, 0.0]), 0.05),
+}
+STATES = 12
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CASES}
+
+
+@pytest.fixture(scope="module")
+def modules():
+    return {name: load(ROOT / "generated" / name) for name in CASES}
+
+
+def _params(task) -> dict[str, np.ndarray]:
+    spec = task.environment
+    return {"env_params": np.array(spec.defaults)} if spec.params else {}
+
+
+@pytest.fixture(scope="module")
+def states(tasks):
+    """{task: (plant, [State])}: seeded states on the constraint (9)."""
+    out = {}
+    for name, task in tasks.items():
+        q_ref, s_ref, spread = CASES[name]
+        plant = CoupledPlant(task.robot.model, SpecEnvironment(task.environment),
+                             task.robot.frame)
+        rng = np.random.default_rng(3)
+        xs, q = [], q_ref
+        for _ in range(STATES):
+            s = s_ref + spread * rng.uniform(-1, 1, task.environment.e)
+            q = robot_on_environment(plant, s, q)
+            xs.append(plant.consistent_state(q, 0.5 * rng.standard_normal(task.robot.nv), s))
+        out[name] = (plant, xs)
+    return out
+
+
+def _solve(plant: CoupledPlant, x: State, u: np.ndarray, Y: np.ndarray):
+    """The plant's exact (unstabilised) response and λ = Y⁺ F (asserting F ∈ span Y)."""
+    sol = plant.solve(x, u, stabilize=False)
+    lam = np.linalg.lstsq(Y, sol.F, rcond=None)[0]
+    assert rel_err(Y @ lam, sol.F) < 1e-10
+    return sol, lam
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_environment_terms_match_the_plant_and_satisfy_7(name, tasks, modules, states):
+    """p = Γ(s), T and Ṫṡ against the plant's sympy-differentiated terms; Y = [Y_A Y_R]
+    satisfies (7): Tᵀ Y_R = 0, Yᵀ T_K = 0, T_Dᵀ Y_A = 1 (the W_alpha rule), full rank."""
+    task, mod = tasks[name], modules[name]
+    spec = task.environment
+    plant, xs = states[name]
+    worst = 0.0
+    for x in xs:
+        out = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))
+        T, Y = out["T"], out["Y"]
+        env = plant.env
+        worst = max(worst, rel_err(out["p"], env.pose(x.y)), rel_err(T, env.T(x.y)),
+                    rel_err(out["T_dot_s_dot"], env.T_dot_s_dot(x.y, x.y_dot)))
+        d = spec.d
+        scale = np.abs(T).max() * np.abs(Y).max()
+        assert np.abs(T.T @ Y[:, d:]).max() < 1e-14 * scale
+        assert np.abs(T[:, d:].T @ Y).max() < 1e-14 * scale
+        if d:
+            np.testing.assert_allclose(T[:, :d].T @ Y[:, :d], np.eye(d), atol=1e-14)
+            np.testing.assert_allclose(np.reshape(out["B_E"], (d, d)), env.B_E(x.y[:d]), rtol=1e-15)
+            np.testing.assert_allclose(out["n_E"], env.n_E(x.y[:d], x.y_dot[:d]), rtol=1e-14)
+        assert np.linalg.matrix_rank(Y) == spec.n_forces
+    record_error(name, "environment", worst, len(xs))
+    assert worst < 1e-13
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_coupled_dynamics_match_a_kkt_solve_of_8_9(name, tasks, modules, states):
+    """λ_A, λ_R, s̈_K, s̈_D from (10) equal the plant's KKT solve of (8)–(9) under random u;
+    the same solution satisfies (11a) with the generated Q̂, m̂ and (10a) with Q, m."""
+    task, mod = tasks[name], modules[name]
+    spec = task.environment
+    plant, xs = states[name]
+    rng = np.random.default_rng(4)
+    worst = identity = 0.0
+    for x in xs:
+        u = 5 * rng.standard_normal(task.robot.nv)
+        Y = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["Y"]
+        sol, lam = _solve(plant, x, u, Y)
+        out = mod["coupled_dynamics"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, u=u,
+                                      **_params(task))
+        d, r = spec.d, spec.n_reactions
+        generated = np.concatenate([out.get("lambda_A", np.zeros(0)),
+                                    out.get("lambda_R", np.zeros(0)),
+                                    out.get("s_ddot_D", np.zeros(0)),
+                                    out.get("s_ddot_K", np.zeros(0))])
+        expected = np.concatenate([lam, sol.s_ddot])
+        worst = max(worst, rel_err(generated, expected))
+        JBu = plant_J_Binv_u(plant, x, u)
+        x10 = np.concatenate([lam, sol.s_ddot[d:]])
+        x11 = np.concatenate([sol.s_ddot[:d], lam[d:d + r], sol.s_ddot[d:]])
+        identity = max(identity, rel_err(out["Q"] @ x10, out["m"] + JBu),
+                       rel_err(out["Q_hat"] @ x11, out["m_hat"] + JBu))
+    record_error(name, "coupled_dynamics", worst, len(xs))
+    assert worst < 1e-9
+    assert identity < 1e-10
+
+
+def plant_J_Binv_u(plant: CoupledPlant, x: State, u: np.ndarray) -> np.ndarray:
+    """J B⁻¹ u from Pinocchio (independent of the generated operational-space terms)."""
+    import pinocchio as pin
+
+    B = pin.crba(plant.model, plant.data, x.q)
+    B = np.triu(B) + np.triu(B, 1).T
+    J = pin.computeFrameJacobian(plant.model, plant.data, x.q, plant.frame_id,
+                                 pin.LOCAL_WORLD_ALIGNED)
+    return J @ np.linalg.solve(B, u)
+
+
+def _W(rng: np.random.Generator) -> np.ndarray:
+    A = rng.standard_normal((6, 6))
+    return A @ A.T + 0.5 * np.eye(6)
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_filter_measures_are_the_weighted_pseudo_inverses_17(name, tasks, modules, states):
+    """Measures in span T (span Y) come back exactly, for any W (W plays no role); with
+    off-model components the result is the W-weighted least-squares solution (numpy, via
+    the Cholesky factor of W) and the residual is the relative W-norm of what is left."""
+    task, mod = tasks[name], modules[name]
+    spec = task.environment
+    _, xs = states[name]
+    rng = np.random.default_rng(5)
+    for x in xs[:6]:
+        env = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))
+        T, Y = env["T"], env["Y"]
+        lam = rng.standard_normal(spec.n_forces)
+        v, F = T @ x.y_dot, Y @ lam
+        for W in (np.eye(6), _W(rng), np.diag([1, 1, 1, 0.01, 0.01, 0.01])):
+            out = mod["filter_measures"](s=x.y, v_m=v, F_m=F, W=W)
+            np.testing.assert_allclose(out["s_dot"], x.y_dot, rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(out["lambda"], lam, rtol=1e-10, atol=1e-12)
+            assert out["residual_v"] < 1e-12 and out["residual_F"] < 1e-12
+        W = _W(rng)
+        v_m, F_m = v + rng.standard_normal(6), F + rng.standard_normal(6)
+        out = mod["filter_measures"](s=x.y, v_m=v_m, F_m=F_m, W=W)
+        L = np.linalg.cholesky(W)  # |x|_W = |L^T x|; |f|_W^-1 = |L^-1 f|
+        s_dot = np.linalg.lstsq(L.T @ T, L.T @ v_m, rcond=None)[0]
+        Li = np.linalg.inv(L)
+        lam_m = np.linalg.lstsq(Li @ Y, Li @ F_m, rcond=None)[0]
+        np.testing.assert_allclose(out["s_dot"], s_dot, rtol=1e-10)
+        np.testing.assert_allclose(out["lambda"], lam_m, rtol=1e-10)
+        rv = np.linalg.norm(L.T @ (v_m - T @ s_dot)) / np.linalg.norm(L.T @ v_m)
+        rF = np.linalg.norm(Li @ (F_m - Y @ lam_m)) / np.linalg.norm(Li @ F_m)
+        np.testing.assert_allclose([out["residual_v"].item(), out["residual_F"].item()],
+                                   [rv, rF], rtol=1e-9)
+        assert rv > 1e-6 and rF > 1e-6
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_environment_coordinates_recover_s_from_the_pose(name, tasks, modules, states):
+    """s_m from k(q) with a guess 0.05 (m or rad) off: the placed s to 1e-12, residual ~ 0,
+    v = J q̇ = T ṡ, converged = 1 in a few iterations."""
+    task, mod = tasks[name], modules[name]
+    _, xs = states[name]
+    rng = np.random.default_rng(6)
+    for x in xs:
+        guess = x.y + 0.05 * rng.uniform(-1, 1, x.y.size)
+        out = mod["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=guess, A=np.ones(6))
+        np.testing.assert_allclose(out["s"], x.y, atol=1e-12)
+        assert out["residual"] < 1e-12 and out["converged"] == 1
+        assert 1 <= out["iterations"] <= 6
+        T = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["T"]
+        np.testing.assert_allclose(out["v"], T @ x.y_dot, atol=1e-12)
+
+
+def test_environment_coordinates_follow_the_crank_past_pi(tasks, modules, states):
+    """The crank angle is not wrapped: from the previous estimate the fit follows θ through
+    π and beyond (the pose's angles are wrapped, not s)."""
+    plant, _ = states["ur5_crank"]
+    mod = modules["ur5_crank"]
+    q, s_prev = CASES["ur5_crank"][0], np.array([2.9, 0.0])
+    for theta in np.linspace(2.9, 3.6, 8):
+        s = np.array([theta, 0.05])
+        q = robot_on_environment(plant, s, q)
+        out = mod["environment_coordinates"](q=q, q_dot=np.zeros(6), s_guess=s_prev,
+                                             A=np.ones(6))
+        np.testing.assert_allclose(out["s"], s, atol=1e-12)
+        s_prev = out["s"]
+
+
+def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
+    A = rng.standard_normal((n, n))
+    return scale * (A @ A.T / n + np.eye(n))
+
+
+def _references(task, rng: np.random.Generator, x: State, motion: bool) -> dict:
+    """Random references and gains for force_control (or motion_control: ``motion``)."""
+    spec = task.environment
+    d, k, r = spec.d, spec.k, spec.n_reactions
+    ref: dict[str, np.ndarray] = {"lambda_m": rng.standard_normal(spec.n_forces),
+                                  "tau_0": rng.standard_normal(task.robot.nv), **_params(task)}
+    if k:
+        ref.update(s_K_des=x.y[d:] + 0.01 * rng.standard_normal(k),
+                   s_dot_K_des=rng.standard_normal(k), s_ddot_K_des=rng.standard_normal(k),
+                   K_P=_spd(rng, k, 100.0), K_V=_spd(rng, k, 20.0))
+    if r:
+        ref.update(lambda_R_des=5 * rng.standard_normal(r), K_FR=_spd(rng, r, 0.5))
+    if motion:
+        ref.update(s_D_des=x.y[:d] + 0.01 * rng.standard_normal(d),
+                   s_dot_D_des=rng.standard_normal(d), s_ddot_D_des=rng.standard_normal(d),
+                   K_PD=_spd(rng, d, 100.0), K_VD=_spd(rng, d, 20.0))
+    elif d:
+        ref.update(lambda_A_des=3 * rng.standard_normal(d), K_FA=_spd(rng, d, 0.5))
+    return ref
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_force_control_closes_the_loop_21(name, tasks, modules, states):
+    """Law (20) on the KKT plant: λ_A = λ_A,ref, λ_R = λ_R,ref, s̈_K = a_K,ref, and the
+    environment moves by its own dynamics s̈_D = B_E⁻¹ (λ_A,ref − n_E) (output s_ddot_D); the
+    null-space torque τ_0 changes none of it (Panda, nv = 7)."""
+    task, mod = tasks[name], modules[name]
+    spec = task.environment
+    plant, xs = states[name]
+    rng = np.random.default_rng(7)
+    d, r = spec.d, spec.n_reactions
+    worst = 0.0
+    for x in xs:
+        ref = _references(task, rng, x, motion=False)
+        out = mod["force_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
+        Y = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["Y"]
+        sol, lam = _solve(plant, x, out["tau"], Y)
+        expected = np.concatenate([out.get("lambda_A_ref", np.zeros(0)),
+                                   out.get("lambda_R_ref", np.zeros(0)),
+                                   out.get("s_ddot_D", np.zeros(0)),
+                                   out.get("a_K_ref", np.zeros(0))])
+        worst = max(worst, rel_err(np.concatenate([lam, sol.s_ddot]), expected))
+        if d:  # (25) and (24) as written, from the measured lambda_m
+            e_A = ref["lambda_A_des"] - ref["lambda_m"][:d]
+            np.testing.assert_allclose(out["lambda_A_ref"], ref["lambda_A_des"]
+                                       + ref["K_FA"] @ e_A, rtol=1e-13)
+        if r:
+            e_R = ref["lambda_R_des"] - ref["lambda_m"][d:]
+            np.testing.assert_allclose(out["lambda_R_ref"], ref["lambda_R_des"]
+                                       + ref["K_FR"] @ e_R, rtol=1e-13)
+        if task.robot.nv > 6:
+            other = mod["force_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot,
+                                         **dict(ref, tau_0=-ref["tau_0"]))
+            assert rel_err(other["tau"], out["tau"]) > 1e-3
+            sol2, _ = _solve(plant, x, other["tau"], Y)
+            assert rel_err(sol2.F, sol.F) < 1e-10 and rel_err(sol2.s_ddot, sol.s_ddot) < 1e-10
+    record_error(name, "force_control (21)", worst, len(xs))
+    assert worst < 1e-9
+
+
+@pytest.mark.parametrize("name", ["ur5_crank", "ur5_spring_plate"])
+def test_motion_control_closes_the_loop_23(name, tasks, modules, states):
+    """Law (22) on the KKT plant: s̈_D = a_D,ref, λ_R = λ_R,ref, s̈_K = a_K,ref, and the active
+    force is λ_A = (T_Dᵀ Y_A)⁻¹ (n_E + B_E a_D,ref) (output lambda_A)."""
+    task, mod = tasks[name], modules[name]
+    spec = task.environment
+    plant, xs = states[name]
+    rng = np.random.default_rng(8)
+    worst = 0.0
+    for x in xs:
+        ref = _references(task, rng, x, motion=True)
+        out = mod["motion_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
+        Y = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["Y"]
+        sol, lam = _solve(plant, x, out["tau"], Y)
+        expected = np.concatenate([out["lambda_A"], out.get("lambda_R_ref", np.zeros(0)),
+                                   out["a_D_ref"], out.get("a_K_ref", np.zeros(0))])
+        worst = max(worst, rel_err(np.concatenate([lam, sol.s_ddot]), expected))
+        d = spec.d
+        np.testing.assert_allclose(out["e_D"], ref["s_D_des"] - x.y[:d], rtol=1e-14)
+    record_error(name, "motion_control (23)", worst, len(xs))
+    assert worst < 1e-9
+
+
+def test_gains_outside_the_derived_region_are_refused(tasks, modules, states):
+    """K_P, K_V not SPD, or I + K_F not positive definite: INVALID_INPUT naming the gain (the
+    conditions of the error dynamics (24)–(26): s² + K_V s + K_P Hurwitz for commuting SPD
+    gains, (I + K_F) e_λ = 0 forcing e_λ = 0); K_F = 0 is allowed."""
+    task, mod = tasks["ur5_crank"], modules["ur5_crank"]
+    x = states["ur5_crank"][1][0]
+    ref = _references(task, np.random.default_rng(9), x, motion=False)
+    call = mod["force_control"]
+    base = dict(q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot)
+    call(**base, **dict(ref, K_FA=np.zeros((1, 1)), K_FR=np.zeros((4, 4))))
+    for port, bad in (("K_P", -ref["K_P"]), ("K_V", np.zeros((1, 1))),
+                      ("K_FA", -np.eye(1)), ("K_FR", -2 * np.eye(4))):
+        with pytest.raises(InputError, match=f"'{port}'"):
+            call(**base, **dict(ref, **{port: bad}))
+
+
+def test_a_singular_robot_pose_is_refused_with_its_pivot(tasks, modules):
+    """At the UR5's wrist singularity (q5 = 0) J M⁻¹ Jᵀ, hence K_Y = Yᵀ (Φ_e + Λ⁻¹) Y when
+    Jᵀ Y_R loses rank, is singular: SINGULAR, never a torque."""
+    mod = modules["ur5_crank"]
+    q = np.array([0.0, -1.2, 1.5, -0.3, 0.0, 0.0])
+    with pytest.raises(StatusError) as info:
+        mod["coupled_dynamics"](q=q, q_dot=np.zeros(6), s=np.zeros(2), s_dot=np.zeros(2),
+                                u=np.zeros(6), env_params=np.array([0.05, 0.2]))
+    assert "SINGULAR" in str(info.value)
+
+
+def _with(path: Path, tmp_path: Path, **changes) -> Path:
+    """A copy of a task file with [environment] keys replaced (None removes one)."""
+    data = tomllib.loads(path.read_text())
+    for key, value in changes.items():
+        if value is None:
+            data["environment"].pop(key)
+        else:
+            data["environment"][key] = value
+    lines = []
+
+    def emit(prefix: str, table: dict) -> None:
+        scalars = {k: v for k, v in table.items() if not isinstance(v, dict)
+                   or k in ("constants", "parameters", "domain")}
+        if prefix:
+            lines.append(f"[{prefix}]")
+        for k, v in scalars.items():
+            lines.append(f"{k} = {_toml(v)}")
+        for k, v in table.items():
+            if k not in scalars:
+                emit(f"{prefix}.{k}" if prefix else k, v)
+    emit("", data)
+    out = tmp_path / path.name
+    out.write_text("\n".join(lines) + "\n")
+    return out
+
+
+def _toml(v) -> str:
+    if isinstance(v, dict):
+        return "{ " + ", ".join(f"{k} = {_toml(x)}" for k, x in v.items()) + " }"
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml(x) for x in v) + "]"
+    if isinstance(v, str):
+        return '"' + v + '"'
+    return repr(v)
+
+
+CRANK = ROOT / "tasks" / "ur5_crank.toml"
+
+
+@pytest.mark.parametrize("changes, field", [
+    ({"pose": ["cx + rho*cos(theta)", "cy + rho*sin(theta)", "cz", "g1", "g2", "g3"]},
+     "environment.pose"),  # psi moves nothing
+    ({"reactions": [["sin(theta)", "cos(theta)", 0, 0, 0, 0], [0, 0, 1, 0, 0, 0],
+                    [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0]]}, "environment.reactions"),
+    ({"inertia": [["-I_c"]]}, "environment.inertia"),
+    ({"runtime": ["k_c"]}, "environment.runtime"),
+    ({"bias": ["b_c*theta_dot", "0"]}, "environment.bias"),
+    ({"active_forces": [[1, 0, 0, 0, 0, 0]]}, "environment.active_forces"),
+    ({"colour": "red"}, "environment.colour"),
+    ({"kinematic": ["psi", "a", "b", "c", "d"]}, "environment"),
+])
+def test_a_task_that_cannot_satisfy_the_model_is_refused_naming_the_key(changes, field,
+                                                                        tmp_path):
+    with pytest.raises(TaskError, match=field.replace(".", r"\.")):
+        load_task(_with(CRANK, tmp_path, **changes))
+
+
+def test_motion_control_needs_dynamic_coordinates(tasks):
+    """d = 0 (a rigid plane) has no s_D to control: the registry refuses motion_control."""
+    task = dataclasses.replace(tasks["panda_rigid_plane"],
+                               functions=("environment", "motion_control"))
+    with pytest.raises(TaskError, match="motion_control"):
+        check_task(task)
