@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from .closed_loop import trig_remainder
+
 PERTURBATIONS = ("k_v", "tau_n", "N_cal")
 
 
@@ -198,30 +200,6 @@ def theorem3(robot: Robot2, surface: Surface, perturb: str | None = None
     rows = constrained_plant(robot, surface, tau, qdd, w, mu)
     rows = rows.applyfunc(trig_remainder)
     return {"robot": rows[:n, :], "frictionless": rows[n:n + r, :], "constraint": rows[n + r:, :]}
-
-
-def trig_remainder(e: sp.Expr) -> sp.Expr:
-    """A canonical remainder of e, zero iff e vanishes identically: sines and cosines of sums
-    expanded, each angle's sin and cos replaced by symbols s, c, the numerator of the single
-    fraction reduced modulo s^2 + c^2 - 1 (one relation per angle, in disjoint variables, so
-    they form a Groebner basis and the remainder is unique)."""
-    e = sp.expand_trig(e)
-    angles = sorted({f.args[0] for f in e.atoms(sp.sin, sp.cos)}, key=str)
-    if any(not a.is_Symbol for a in angles):
-        raise ValueError(f"not an expression in sines and cosines of symbols: {angles}")
-    subs, relations = {}, []
-    for a in angles:
-        sa, ca = sp.symbols(f"s_{a} c_{a}", real=True)
-        subs.update({sp.sin(a): sa, sp.cos(a): ca})
-        relations.append(sa**2 + ca**2 - 1)
-    e = e.xreplace(subs)
-    gens = sorted(e.free_symbols | {g for r in relations for g in r.free_symbols}, key=str)
-    field, *_ = sp.field(gens, sp.QQ)
-    numerator = field.from_expr(e).numer
-    if numerator == 0 or not relations:
-        return numerator.as_expr()
-    ring = numerator.ring
-    return numerator.rem([ring.from_expr(r) for r in relations]).as_expr()
 
 
 def kkt_matrix(robot: Robot2, surface: Surface) -> sp.Matrix:
