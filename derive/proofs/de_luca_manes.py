@@ -65,7 +65,7 @@ from dataclasses import dataclass, fields, replace
 
 import sympy as sp
 
-from .closed_loop import error_dynamics, evaluate, linear_system
+from .closed_loop import compose, error_dynamics, evaluate, linear_system
 
 PERTURBATIONS_20 = ("m_sign", "transpose_for_right_inverse", "Q_hat")
 PERTURBATIONS_22 = ("m_hat_sign", "transpose_for_right_inverse", "Q")
@@ -234,7 +234,7 @@ def solve_plant(c: Interaction, u: sp.Matrix) -> dict[str, sp.Matrix]:
     s_K'', F and lambda = (Y^T Y)^-1 Y^T F (F in range Y because T_K^T F = 0)."""
     n, m, d, k = c.dims
     x = unknowns(n, m, d, k)
-    rows = plant_rows(c, x).xreplace(dict(zip(x.u, u, strict=True)))
+    rows = compose({"plant": plant_rows(c, x)}, dict(zip(x.u, u, strict=True)))["plant"]
     A, b = linear_system(rows, x.all())
     sol = dict(zip(x.all(), A.LUsolve(b), strict=True))
     get = lambda v: v.xreplace(sol)  # noqa: E731
