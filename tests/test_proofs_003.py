@@ -66,6 +66,13 @@ def test_hurwitz_and_schur_conditions():
     cubic = hurwitz_conditions(s**3 + a * s**2 + b * s + c, s)
     assert [sp.expand(e) for e in cubic] == [1, a, a * b - c, a * b * c - c**2]
     assert schur_conditions(z + k, z) == [1 - k, k + 1]
+    # the conditions decide stability: sampled gains against the roots
+    for kp_v, kv_v in [(4, 1), (4, -1), (-4, 1), (1, 3), (sp.Rational(1, 10), 0)]:
+        roots = sp.Poly(s**2 + kv_v * s + kp_v, s).nroots()
+        stable = all(sp.re(x) < 0 for x in roots)
+        conditions = [c.subs({kp: kp_v, kv: kv_v}) for c in hurwitz_conditions(
+            s**2 + kv * s + kp, s)]
+        assert all(c > 0 for c in conditions) == stable
 
 
 def test_force_loop_late_measurement_needs_spectral_radius_below_one():
@@ -122,7 +129,7 @@ def test_rule_for_Y_A():
 
 
 def test_rule_normalisation_is_not_automatic():
-    """Without the factor (T_D'^T W T_D')^-1, Y_A = W T_D' is still orthogonal to T_K but has
+    """Without the factor (T_Dp^T W T_Dp)^-1, Y_A = W T_Dp is still orthogonal to T_K but has
     T_D^T Y_A != 1: the factor is what makes lambda_A the generalised force on s_D."""
     T_D, T_K = sp.Matrix(sp.symbols("tD0:3")), sp.Matrix(sp.symbols("tK0:3"))
     W = sp.diag(*sp.symbols("w0:3", positive=True))

@@ -295,21 +295,21 @@ def featherstone_22_25(r: int, perturb: str | None = None
                        ) -> tuple[Callable[[Mapping[sp.Basic, sp.Rational]],
                                            dict[str, sp.Matrix]], list[sp.Expr]]:
     """Paper 000's (22)-(25) in dimension 3 (the 6 x 6 structure with rank r = 1, 2), for
-    generic SPD Lambda_0^-1 and PSD Phi_e (generic symmetric symbols), N, T of
-    ``contact_basis_3``, any commands and bias terms mu_0 + p_0, T'beta, b_e.
+    generic SPD Lambda_0^-1, A, B and PD Phi_e (Gram matrices of generic symmetric symbols),
+    N, T of ``contact_basis_3``, any commands and bias terms mu_0 + p_0, T_dot beta, b_e.
+    Notation: th_dot is 000's end-effector acceleration (vartheta-dot), th_p its theta-dot-prime
+    = th_dot - a_e - T_dot beta, beta_dot the unknown of (15).
 
-    The plant is (13)-(16) as they stand, unknowns (theta_dot (the end-effector acceleration),
-    a_e, beta', alpha, f_c):
-        Lambda_0 theta_dot + mu_0 + p_0 + f_c = f    (13)      a_e = Phi_e f_c + b_e    (14)
-        theta_dot - a_e - T'beta = T beta'           (15)      f_c = N alpha            (16)
-    under the law (21) f = mu_0 + p_0 + Lambda_0 (T'beta + b_e) + Lambda_0 theta'_comm
+    The plant is (13)-(16) as they stand, unknowns (th_dot, a_e, beta_dot, alpha, f_c):
+        Lambda_0 th_dot + mu_0 + p_0 + f_c = f       (13)      a_e = Phi_e f_c + b_e    (14)
+        th_dot - a_e - T_dot beta = T beta_dot       (15)      f_c = N alpha            (16)
+    under the law (21) f = mu_0 + p_0 + Lambda_0 (T_dot beta + b_e) + Lambda_0 th_p_comm
     + Lambda_0 Lambda_rel^-1 f_ccomm (f' of Sec. 5 solved for f), Lambda_rel^-1 =
-    Lambda_0^-1 + Phi_e. The plant is solved at each rational point and its theta' =
-    theta_dot - a_e - T'beta and f_c compared with (22), (23) for any commands, and with (24),
-    (25) for commands filtered by Omega_m(B), Omega_f(A) (A, B generic SPD). Returns
-    (build, variables) for ``vanishes_on``. Perturbations: "no_Lambda_rel" (the law's
-    Lambda_0 Lambda_rel^-1 replaced by 1, i.e. Phi_e ignored), "unfiltered" ((24), (25)
-    claimed for the unfiltered commands)."""
+    Lambda_0^-1 + Phi_e. The plant is solved at each rational point and its th_p and f_c
+    compared with (22), (23) for any commands, and with (24), (25) for commands filtered by
+    Omega_m(B), Omega_f(A). Returns (build, variables) for ``vanishes_on``. Perturbations:
+    "no_Lambda_rel" (the law's Lambda_0 Lambda_rel^-1 replaced by 1, i.e. Phi_e ignored),
+    "unfiltered" ((24), (25) claimed for the unfiltered commands)."""
     N, T = contact_basis_3(r)
     L0_inv, Phi_e = _symmetric("L0i", 3), _symmetric("Phi", 3)
     A, B = _symmetric("A", 3), _symmetric("B", 3)

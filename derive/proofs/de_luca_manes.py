@@ -6,7 +6,9 @@ Conventions (the project's; docs/errata.md): s = (s_D, s_K), dynamic first, as (
 T = [T_D T_K] (m x e, e = d + k); Y = [Y_A Y_R] (m x (m - k)), T^T Y_R = 0, Y^T T_K = 0; m = 6
 in space, 3 here (a planar task space (x, y, phi), so m - e reaction columns). Default Y_A:
 
-    T_D' = T_D - T_K (T_K^T W T_K)^-1 T_K^T W T_D,   Y_A = W T_D' (T_D'^T W T_D')^-1     (rule)
+    T_Dp = T_D - T_K (T_K^T W T_K)^-1 T_K^T W T_D,   Y_A = W T_Dp (T_Dp^T W T_Dp)^-1     (rule)
+
+(T_Dp is the T_D' of docs/errata.md; below a prime is a time derivative)
 
 (T_K^T Y_A = 0, Y_A^T W^-1 Y_R = 0, T_D^T Y_A = I: ``rule_properties``), so lambda_A is the
 generalised force on s_D and (8b) reads B_E s_D'' + n_E = lambda_A.
@@ -52,10 +54,11 @@ space term has J B^-1 (I - J^T Lambda_0 J B^-1) = 0 and drops out. ``PERTURBATIO
 Cross-paper (``cross_paper_000``): Q = [Lambda_rel^-1 Y_A, Lambda^-1 Y_R, T_K] with 000's
 Lambda_rel^-1 = Lambda_0^-1 + Phi_e (Phi_e Y_R = 0, so also Q = [Lambda_rel^-1 Y, T_K]), and
 (10a) is 000's contact equation T beta' + Lambda_rel^-1 N alpha = Lambda_0^-1 f' with N = Y,
-alpha = lambda, T = T_K, beta = s_K, a_e = T_D s_D'' + T_D' s_D' (b_e = T_D' s_D' - T_D B_E^-1
-n_E), f = Lambda_0 J B^-1 u, mu_0 + p_0 = Lambda_0 (J B^-1 n - J'q'), T'beta = T_K' s_K'. The
-environment of 003 is thus 000's (14) with Phi_e of rank d supported on range T_D, and 004's
-Phi^e (its environment's inverse inertia seen at the contact) is the same Phi_e.
+alpha = lambda, T = T_K, beta = s_K' (theta = T beta), a_e = T_D s_D'' + T_D' s_D' (so
+b_e = T_D' s_D' - T_D B_E^-1 n_E), f = Lambda_0 J B^-1 u, mu_0 + p_0 = Lambda_0 (J B^-1 n -
+J'q'), T'beta = T_K' s_K'. The environment of 003 is thus 000's (14) with Phi_e of rank d
+supported on range T_D, and 004's Phi^e (its environment's inverse inertia seen at the
+contact) is the same Phi_e.
 """
 
 from __future__ import annotations
@@ -146,7 +149,7 @@ def plant_rows(c: Interaction, x: Unknowns) -> sp.Matrix:
 # --- the rule for Y_A -------------------------------------------------------------------------
 
 def default_Y_A(T_D: sp.Matrix, T_K: sp.Matrix, W: sp.Matrix) -> sp.Matrix:
-    """Y_A of the rule (module docstring): W T_D' (T_D'^T W T_D')^-1."""
+    """Y_A of the rule (module docstring): W T_Dp (T_Dp^T W T_Dp)^-1."""
     T_Dp = T_D - T_K * (T_K.T * W * T_K).inv() * T_K.T * W * T_D
     return W * T_Dp * (T_Dp.T * W * T_Dp).inv()
 
