@@ -231,6 +231,16 @@ def test_law_22_gives_23(system):
     assert all(vanishes_on(*dlm.closed_loop(_system(system), "22"), points=POINTS).values())
 
 
+@pytest.mark.parametrize("law", ["20", "22"])
+@pytest.mark.parametrize("system", ["generic redundant n = 4", "crank"])
+def test_laws_hold_for_another_right_inverse(law, system):
+    """"Any right inverse" (after (20)): with (J B^-1)* = B J^T (J J^T)^-1 and its own
+    null-space projector the closed loops are still (21) and (23)."""
+    result = vanishes_on(*dlm.closed_loop(_system(system), law, right_inverse="B J^+"),
+                         points=POINTS)
+    assert all(result.values())
+
+
 FAILING = {"m_sign": {"lambda_A", "lambda_R", "s_K''", "s_D''"},
            "m_hat_sign": {"lambda_A", "lambda_R", "s_K''", "s_D''"},
            "transpose_for_right_inverse": {"lambda_A", "lambda_R", "s_K''", "s_D''"},

@@ -35,6 +35,10 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import sympy as sp
 
+Point = Mapping[sp.Basic, sp.Rational]
+Build = Callable[[Point], Mapping[str, sp.MatrixBase]]
+"""A residual builder for ``vanishes_on``: name -> residual evaluated at a rational point."""
+
 
 def trig_remainder(e: sp.Expr) -> sp.Expr:
     """A canonical remainder of e, zero iff e vanishes identically: sines and cosines of sums
@@ -87,8 +91,7 @@ def evaluate(e: sp.Expr, point: Mapping[sp.Basic, sp.Rational]) -> sp.Expr:
     return e.xreplace(trig).xreplace(plain)
 
 
-def vanishes_on(build: Callable[[Mapping[sp.Basic, sp.Rational]], Mapping[str, sp.MatrixBase]],
-                variables: Iterable[sp.Expr], points: int = 4, seed: int = 0
+def vanishes_on(build: Build, variables: Iterable[sp.Expr], points: int = 4, seed: int = 0
                 ) -> dict[str, bool]:
     """For residuals too large to form symbolically (nested inverses, a plant solved for its
     unknowns): ``build(point)`` computes them exactly at a point of ``rational_point(variables)``
@@ -291,9 +294,7 @@ def contact_basis_3(r: int) -> tuple[sp.Matrix, sp.Matrix]:
     raise ValueError("r is 1 or 2 in dimension 3")
 
 
-def featherstone_22_25(r: int, perturb: str | None = None
-                       ) -> tuple[Callable[[Mapping[sp.Basic, sp.Rational]],
-                                           dict[str, sp.Matrix]], list[sp.Expr]]:
+def featherstone_22_25(r: int, perturb: str | None = None) -> tuple[Build, list[sp.Expr]]:
     """Paper 000's (22)-(25) in dimension 3 (the 6 x 6 structure with rank r = 1, 2), for
     generic SPD Lambda_0^-1, A, B and PD Phi_e (Gram matrices of generic symmetric symbols),
     N, T of ``contact_basis_3``, any commands and bias terms mu_0 + p_0, T_dot beta, b_e.
@@ -322,7 +323,7 @@ def featherstone_22_25(r: int, perturb: str | None = None
     th_dot, a_e, f_c = x[0:3, :], x[3:6, :], x[9:12, :]
     beta_dot, alpha = x[6:9 - r, :], x[9 - r:9, :]
 
-    def build(p: Mapping[sp.Basic, sp.Rational]) -> dict[str, sp.Matrix]:
+    def build(p: Point) -> dict[str, sp.Matrix]:
         v = {k: sp.Matrix(M).applyfunc(lambda e: evaluate(e, p)) for k, M in {
             "N": N, "T": T, "L0i": L0_inv, "Phi": Phi_e, "A": A, "B": B, "mu_p": mu_p,
             "Tdb": Tdb, "b_e": b_e, "thc": th_comm, "fcc": fc_comm, "thu": th_u,
@@ -363,8 +364,9 @@ def featherstone_22_25(r: int, perturb: str | None = None
     return build, variables
 
 
-__all__ = ["FEATHERSTONE_PERTURBATIONS", "characteristic_polynomial", "component_conditions",
-           "compose", "contact_basis_3", "discrete_force_loop_condition", "error_dynamics",
-           "evaluate", "featherstone_22_25", "hurwitz_conditions", "linear_system",
-           "nonsingular_at", "omega_f", "omega_f_bar", "omega_m", "omega_m_bar",
-           "rational_point", "schur_conditions", "trig_remainder", "vanishes", "vanishes_on"]
+__all__ = ["FEATHERSTONE_PERTURBATIONS", "Build", "Point", "characteristic_polynomial",
+           "component_conditions", "compose", "contact_basis_3",
+           "discrete_force_loop_condition", "error_dynamics", "evaluate", "featherstone_22_25",
+           "hurwitz_conditions", "linear_system", "nonsingular_at", "omega_f", "omega_f_bar",
+           "omega_m", "omega_m_bar", "rational_point", "schur_conditions", "trig_remainder",
+           "vanishes", "vanishes_on"]

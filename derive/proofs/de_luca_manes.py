@@ -46,9 +46,10 @@ nested inverses (Lambda_0 = (J B^-1 J^T)^-1, Q^-1) make the symbolic residuals t
 a canonical simplification in the test's time. ``derive_10``/``derive_11`` and the rule are
 exact symbolic identities.
 
-Closed loops (``law_20``, ``law_22``): u = (J B^-1)* {Q r - m} + (I - J^T Lambda_0 J B^-1) tau_0
-with (J B^-1)* = J^T Lambda_0, Lambda_0 = (J B^-1 J^T)^-1 (J B^-1 J^T Lambda_0 = I); the null-
-space term has J B^-1 (I - J^T Lambda_0 J B^-1) = 0 and drops out. ``PERTURBATIONS_20`` /
+Closed loops (``law_20``, ``law_22``): u = (J B^-1)* {Q r - m} + (I - (J B^-1)* J B^-1) tau_0
+with (J B^-1)* = J^T Lambda_0, Lambda_0 = (J B^-1 J^T)^-1 (J B^-1 J^T Lambda_0 = I), or
+another right inverse B J^T (J J^T)^-1; the null-space term has J B^-1 (I - (J B^-1)* J B^-1)
+= 0 and drops out. ``PERTURBATIONS_20`` /
 ``PERTURBATIONS_22`` break one term each so the residuals do not vanish.
 
 Cross-paper (``cross_paper_000``): Q = [Lambda_rel^-1 Y_A, Lambda^-1 Y_R, T_K] with 000's
@@ -63,12 +64,11 @@ contact) is the same Phi_e.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
 
 import sympy as sp
 
-from .closed_loop import compose, error_dynamics, evaluate, linear_system
+from .closed_loop import Build, Point, compose, error_dynamics, evaluate, linear_system
 
 PERTURBATIONS_20 = ("m_sign", "transpose_for_right_inverse", "Q_hat")
 PERTURBATIONS_22 = ("m_hat_sign", "transpose_for_right_inverse", "Q")
@@ -109,7 +109,7 @@ class Interaction:
             out += sorted(self.plant.atoms(sp.sin, sp.cos), key=str)
         return out
 
-    def at(self, point: Mapping[sp.Basic, sp.Rational]) -> Interaction:
+    def at(self, point: Point) -> Interaction:
         """Every matrix evaluated at a rational point (the plant's unknowns stay symbols)."""
         return replace(self, **{f.name: getattr(self, f.name).applyfunc(
             lambda e: evaluate(e, point)) for f in fields(self)
@@ -248,9 +248,7 @@ def solve_plant(c: Interaction, u: sp.Matrix) -> dict[str, sp.Matrix]:
             "F": F, "lambda_A": lam[:d, :], "lambda_R": lam[d:, :]}
 
 
-def open_loop(system: Interaction, velocity_sign: int = 1
-              ) -> tuple[Callable[[Mapping[sp.Basic, sp.Rational]], dict[str, sp.Matrix]],
-                         list[sp.Expr]]:
+def open_loop(system: Interaction, velocity_sign: int = 1) -> tuple[Build, list[sp.Expr]]:
     """(10), (11) on the plant for any u: at each point the plant is solved and the residuals
     of (6b) F = Y lambda, (10a), (10b), (11a), (11b) returned (``vanishes_on``).
     ``velocity_sign`` -1 uses m, m^ with T's' - J'q' in place of J'q' - T's' (the opposite
@@ -258,7 +256,7 @@ def open_loop(system: Interaction, velocity_sign: int = 1
     n, m, d, k = system.dims
     u = sp.Matrix(sp.symbols(f"u_in0:{n}", real=True))
 
-    def build(p: Mapping[sp.Basic, sp.Rational]) -> dict[str, sp.Matrix]:
+    def build(p: Point) -> dict[str, sp.Matrix]:
         c = system.at(p)
         uv = u.applyfunc(lambda e: evaluate(e, p))
         s = solve_plant(c, uv)
@@ -298,52 +296,64 @@ def references(n: int, m: int, d: int, k: int) -> References:
                       vec("a_D_ref", d), vec("tau_0_", n))
 
 
+RIGHT_INVERSES = ("J^T Lambda_0", "B J^+")
+
+
 def _law(c: Interaction, Q: sp.Matrix, m: sp.Matrix, r: sp.Matrix, tau_0: sp.Matrix,
-         right_inverse: bool) -> sp.Matrix:
-    """(J B^-1)* (Q r - m) + (I - J^T Lambda_0 J B^-1) tau_0, (J B^-1)* = J^T Lambda_0; with
-    ``right_inverse`` False, J^T alone (a perturbation)."""
+         right_inverse: str) -> sp.Matrix:
+    """R (Q r - m) + (I - R J B^-1) tau_0 with R a right inverse of J B^-1: "J^T Lambda_0"
+    (dynamically consistent, Lambda_0 = (J B^-1 J^T)^-1), "B J^+" (B J^T (J J^T)^-1), or
+    "J^T" (not a right inverse: a perturbation). J B^-1 R = I makes the null-space term
+    J B^-1 (I - R J B^-1) tau_0 vanish."""
     B_inv = c.B.inv()
-    Lambda_0 = Lambda_inv(c).inv()
-    star = c.J.T * Lambda_0 if right_inverse else c.J.T
-    null = sp.eye(c.B.shape[0]) - c.J.T * Lambda_0 * c.J * B_inv
-    return star * (Q * r - m) + null * tau_0
+    R = {"J^T Lambda_0": lambda: c.J.T * Lambda_inv(c).inv(),
+         "B J^+": lambda: c.B * c.J.T * (c.J * c.J.T).inv(),
+         "J^T": lambda: c.J.T}[right_inverse]()
+    null = sp.eye(c.B.shape[0]) - R * c.J * B_inv
+    return R * (Q * r - m) + null * tau_0
 
 
-def law_20(c: Interaction, ref: References, perturb: str | None = None) -> sp.Matrix:
+def _right_inverse(perturb: str | None, right_inverse: str) -> str:
+    return "J^T" if perturb == "transpose_for_right_inverse" else right_inverse
+
+
+def law_20(c: Interaction, ref: References, perturb: str | None = None,
+           right_inverse: str = "J^T Lambda_0") -> sp.Matrix:
     """u of (20) with r = [lambda_A,ref; lambda_R,ref; a_K,ref] (a_K,ref: the printed s_K,ref
     is an acceleration)."""
     Q, m = model_11(c) if perturb == "Q_hat" else model_10(c)
     if perturb == "m_sign":
         m = -m
     r = sp.Matrix([*ref.lambda_A, *ref.lambda_R, *ref.a_K])
-    return _law(c, Q, m, r, ref.tau_0, perturb != "transpose_for_right_inverse")
+    return _law(c, Q, m, r, ref.tau_0, _right_inverse(perturb, right_inverse))
 
 
-def law_22(c: Interaction, ref: References, perturb: str | None = None) -> sp.Matrix:
+def law_22(c: Interaction, ref: References, perturb: str | None = None,
+           right_inverse: str = "J^T Lambda_0") -> sp.Matrix:
     """u of (22) with Q^, m^ and r = [a_D,ref; lambda_R,ref; a_K,ref]."""
     Q, m = model_10(c) if perturb == "Q" else model_11(c)
     if perturb == "m_hat_sign":
         m = -m
     r = sp.Matrix([*ref.a_D, *ref.lambda_R, *ref.a_K])
-    return _law(c, Q, m, r, ref.tau_0, perturb != "transpose_for_right_inverse")
+    return _law(c, Q, m, r, ref.tau_0, _right_inverse(perturb, right_inverse))
 
 
-def closed_loop(system: Interaction, law: str, perturb: str | None = None
-                ) -> tuple[Callable[[Mapping[sp.Basic, sp.Rational]], dict[str, sp.Matrix]],
-                           list[sp.Expr]]:
+def closed_loop(system: Interaction, law: str, perturb: str | None = None,
+                right_inverse: str = "J^T Lambda_0") -> tuple[Build, list[sp.Expr]]:
     """law "20": the plant under (20) solved at each point, residuals of (21):
     lambda_A - lambda_A,ref, lambda_R - lambda_R,ref, s_K'' - a_K,ref and the environment's
     s_D'' - B_E^-1 (T_D^T Y_A lambda_A,ref - n_E). law "22": of (23): s_D'' - a_D,ref,
     lambda_R - lambda_R,ref, s_K'' - a_K,ref, lambda_A - (T_D^T Y_A)^-1 (n_E + B_E a_D,ref).
-    Any tau_0 (its null-space term drops out)."""
+    Any tau_0 (its null-space term drops out), any of ``RIGHT_INVERSES`` ("any right
+    inverse", after (20))."""
     n, m, d, k = system.dims
     ref = references(n, m, d, k)
 
-    def build(p: Mapping[sp.Basic, sp.Rational]) -> dict[str, sp.Matrix]:
+    def build(p: Point) -> dict[str, sp.Matrix]:
         c = system.at(p)
         rv = References(*(getattr(ref, f.name).applyfunc(lambda e: evaluate(e, p))
                           for f in fields(ref)))
-        u = (law_20 if law == "20" else law_22)(c, rv, perturb)
+        u = (law_20 if law == "20" else law_22)(c, rv, perturb, right_inverse)
         s = solve_plant(c, u)
         G = (c.T_D.T * c.Y_A).inv()
         res = {"lambda_R": s["lambda_R"] - rv.lambda_R, "s_K''": s["s_ddot_K"] - rv.a_K}
@@ -358,14 +368,13 @@ def closed_loop(system: Interaction, law: str, perturb: str | None = None
     return build, [*system.variables(), *(e for f in fields(ref) for e in getattr(ref, f.name))]
 
 
-def null_space_term(system: Interaction) -> tuple[Callable[[Mapping[sp.Basic, sp.Rational]],
-                                                            dict[str, sp.Matrix]], list[sp.Expr]]:
+def null_space_term(system: Interaction) -> tuple[Build, list[sp.Expr]]:
     """(I - J^T Lambda_0 J B^-1) tau_0 itself and J B^-1 times it: the first is nonzero for a
     redundant arm (so the closed loop's independence of tau_0 is not vacuous), the second 0."""
     n = system.dims[0]
     tau_0 = sp.Matrix(sp.symbols(f"tau_0_0:{n}", real=True))
 
-    def build(p: Mapping[sp.Basic, sp.Rational]) -> dict[str, sp.Matrix]:
+    def build(p: Point) -> dict[str, sp.Matrix]:
         c = system.at(p)
         B_inv = c.B.inv()
         t = tau_0.applyfunc(lambda e: evaluate(e, p))
@@ -550,7 +559,8 @@ def crank() -> Interaction:
                        sp.Matrix([b_c * thd]), plant)
 
 
-__all__ = ["PERTURBATIONS_20", "PERTURBATIONS_22", "Interaction", "References", "Unknowns",
+__all__ = ["PERTURBATIONS_20", "PERTURBATIONS_22", "RIGHT_INVERSES", "Interaction", "References",
+           "Unknowns",
            "closed_loop", "crank", "cross_paper_000", "default_Y_A", "derive_10", "derive_11",
            "error_equations", "generic", "law_20", "law_22", "model_10", "model_11",
            "null_space_term", "open_loop", "plant_rows", "references", "rule_properties",
