@@ -110,11 +110,12 @@ def test_000_law_21_on_the_contact_model_gives_22_to_25(r):
     assert all(vanishes_on(*featherstone_22_25(r), points=POINTS).values())
 
 
+@pytest.mark.parametrize("r", [1, 2])
 @pytest.mark.parametrize("perturb", FEATHERSTONE_PERTURBATIONS)
-def test_000_proof_fails_for_a_wrong_law_or_unfiltered_commands(perturb):
+def test_000_proof_fails_for_a_wrong_law_or_unfiltered_commands(perturb, r):
     """Without Lambda_0 Lambda_rel^-1 on f_ccomm every one of (22)-(25) fails; unfiltered
     commands leave (22), (23) true and break (24), (25)."""
-    result = vanishes_on(*featherstone_22_25(1, perturb), points=POINTS)
+    result = vanishes_on(*featherstone_22_25(r, perturb), points=POINTS)
     failing = {"no_Lambda_rel": {"(22)", "(23)", "(24)", "(25)"}, "unfiltered": {"(24)", "(25)"}}
     assert {k for k, v in result.items() if not v} == failing[perturb]
 
