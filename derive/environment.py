@@ -10,7 +10,7 @@ in the environment coordinates s = (s_D, s_K), dynamic first, d + k = e <= 6 (00
     constants = { rho = 0.1, cx = 0.5 }   # numbers substituted at configuration time
     parameters = { I_c = 0.02, b_c = 0.1 }   # physical parameters (defaults) of B_E and n_E
     runtime = ["b_c"]                     # optional: parameters the generated code takes as
-                                          #   the input env_params (in this order)
+                                          #   the input env_params (in this order), each > 0
     pose = ["cx + rho*cos(theta)", ..., "g3 + psi"]          # Γ(s), 6 expressions
     inertia = [["I_c"]]                   # B_E(s_D), d x d, symmetric positive definite
     bias = ["b_c*theta_dot"]              # n_E(s_D, s_D_dot), d; rates are <name>_dot
@@ -186,6 +186,10 @@ def parse_environment(table: Mapping[str, Any], where: str = "environment") -> E
     for n in runtime:
         if n not in parameters:
             raise EnvironmentTableError(f"{where}.runtime: '{n}' is not in {where}.parameters")
+        if not parameters[n] > 0:
+            raise EnvironmentTableError(f"{where}.runtime: '{n}' = {parameters[n]} must be > 0 "
+                                        "(run-time parameters are checked positive; keep one "
+                                        "that may be zero a fixed parameter)")
     if d == 0 and (parameters or "inertia" in table or "bias" in table):
         raise EnvironmentTableError(f"{where}: inertia, bias and parameters need dynamic "
                                     "coordinates (d = 0 here)")

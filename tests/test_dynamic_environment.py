@@ -137,6 +137,30 @@ def test_coupled_dynamics_match_a_kkt_solve_of_8_9(name, tasks, modules, states)
     assert identity < 1e-10
 
 
+@pytest.mark.parametrize("name", list(CASES))
+def test_dynamics_of_the_tasks_robot_match_pinocchio(name, modules, states):
+    """The task's `dynamics` (M, h, J, J̇q̇) against Pinocchio at the seeded states: the robot
+    the laws and the plant share."""
+    import pinocchio as pin
+
+    plant, xs = states[name]
+    model, data = plant.model, plant.data
+    worst = 0.0
+    for x in xs:
+        out = modules[name]["dynamics"](q=x.q, q_dot=x.v)
+        M = pin.crba(model, data, x.q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.rnea(model, data, x.q, x.v, np.zeros(model.nv))
+        J = pin.computeFrameJacobian(model, data, x.q, plant.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        pin.forwardKinematics(model, data, x.q, x.v, np.zeros(model.nv))
+        a = pin.getFrameClassicalAcceleration(model, data, plant.frame_id,
+                                              pin.LOCAL_WORLD_ALIGNED).vector
+        worst = max(worst, rel_err(out["M"], M), rel_err(out["h"], h), rel_err(out["J"], J),
+                    rel_err(out["J_dot_q_dot"], a))
+    record_error(name, "dynamics", worst, len(xs))
+    assert worst < 1e-12
+
+
 def plant_J_Binv_u(plant: CoupledPlant, x: State, u: np.ndarray) -> np.ndarray:
     """J B⁻¹ u from Pinocchio (independent of the generated operational-space terms)."""
     import pinocchio as pin
@@ -398,3 +422,118 @@ def test_motion_control_needs_dynamic_coordinates(tasks):
                                functions=("environment", "motion_control"))
     with pytest.raises(TaskError, match="motion_control"):
         check_task(task)
+
+
+def _paper_000_terms(mod, x: State, task) -> dict[str, np.ndarray]:
+    """The crank in the terms of papers 000 and 004: N = T2 = Y (forces), T = S1 = T_K
+    (relative motions), Φ_e = T_D B_E⁻¹ T_Dᵀ, and the velocity products in one place:
+    Ṫβ + b_e = Ṫṡ − T_D B_E⁻¹ n_E (only the sum enters)."""
+    env = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))
+    d = task.environment.d
+    T, B_E = env["T"], np.reshape(env["B_E"], (d, d))
+    T_D = T[:, :d]
+    return {"N": env["Y"], "T": T[:, d:], "Phi_e": T_D @ np.linalg.solve(B_E, T_D.T),
+            "b_e": -T_D @ np.linalg.solve(B_E, env["n_E"]), "T_dot_beta": env["T_dot_s_dot"]}
+
+
+def test_the_crank_model_is_papers_000_and_004_contact_model(tasks, modules, states,
+                                                            rank_modules):
+    """With Φ_e = T_D B_E⁻¹ T_Dᵀ, (10a) is 000's (13)–(20) and 004's (1)–(4),(12) with
+    N = T2 = Y and T = S1 = T_K: the same contact wrench F = Y λ under the same torque on the
+    same UR5 (000/004 functions generated for a run-time rank-5 contact); Q = [Λ_rel⁻¹ Y, T_K]
+    with Λ_rel⁻¹ = J B⁻¹ Jᵀ + Φ_e."""
+    task, mod = tasks["ur5_crank"], modules["ur5_crank"]
+    _, general = rank_modules[5]
+    _, xs = states["ur5_crank"]
+    rng = np.random.default_rng(10)
+    for x in xs[:6]:
+        u = 5 * rng.standard_normal(6)
+        out = mod["coupled_dynamics"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, u=u,
+                                      **_params(task))
+        F = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["Y"] @ np.concatenate(
+            [out["lambda_A"], out["lambda_R"]])
+        terms = _paper_000_terms(mod, x, task)
+        J = mod["dynamics"](q=x.q, q_dot=x.v)["J"]
+        f = np.linalg.solve(J.T, u)  # the operational force of u (square J)
+        c000 = general["contact_dynamics"](q=x.q, q_dot=x.v, f=f, **terms)
+        np.testing.assert_allclose(c000["f_c"], F, rtol=1e-9, atol=1e-9 * np.abs(F).max())
+        Lrel_inv = np.linalg.inv(c000["Lambda_rel"])
+        Y = terms["N"]
+        np.testing.assert_allclose(out["Q"], np.hstack([Lrel_inv @ Y, terms["T"]]), rtol=1e-9,
+                                   atol=1e-12)
+        Phi_r = np.linalg.inv(c000["Lambda_0"])
+        Phi_r = (Phi_r + Phi_r.T) / 2
+        b_r = -Phi_r @ c000["mu_p"]
+        c004 = general["unknown_env_contact"](S1=terms["T"], T2=Y, Phi_r=Phi_r, b_r=b_r, f_r=f,
+                                              Phi_e=terms["Phi_e"], b_e=terms["b_e"],
+                                              b_c=terms["T_dot_beta"])
+        np.testing.assert_allclose(c004["f_c"], F, rtol=1e-8, atol=1e-8 * np.abs(F).max())
+
+
+def test_law_20_is_paper_000s_law_21(tasks, modules, states, rank_modules):
+    """003's force_control with (J B⁻¹)* = Jᵀ Λ_0 equals 000's decoupled_control given
+    θ̇'_u = T_K a_K,ref (in range T: Ω_m(B) keeps it) and f_c,u = Y λ_ref (in range N: Ω_f(A)
+    keeps it), for any SPD A, B."""
+    task, mod = tasks["ur5_crank"], modules["ur5_crank"]
+    _, general = rank_modules[5]
+    _, xs = states["ur5_crank"]
+    rng = np.random.default_rng(11)
+    for x in xs[:6]:
+        ref = _references(task, rng, x, motion=False)
+        out = mod["force_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
+        terms = _paper_000_terms(mod, x, task)
+        lam_ref = np.concatenate([out["lambda_A_ref"], out["lambda_R_ref"]])
+        c000 = general["decoupled_control"](
+            q=x.q, q_dot=x.v, A=_spd(rng, 6, 1.0), B=_spd(rng, 6, 1.0),
+            theta_dot_prime_u=terms["T"] @ out["a_K_ref"], f_c_u=terms["N"] @ lam_ref,
+            tau_0=ref["tau_0"], **terms)
+        assert rel_err(c000["tau"], out["tau"]) < 1e-9
+
+
+def test_gauss_newton_that_does_not_converge_says_so(modules):
+    """From a guess near the antipode of the crank (θ + 3.13 rad: the gradient nearly
+    vanishes) ten steps do not reach the tolerance: status NOT_CONVERGED (+1) with the last
+    iterate kept (finite, its residual > 0, iterations = 10); a pose off the crank converges to
+    the least-squares s with the distance left in ``residual``."""
+    f = modules["ur5_crank"]["environment_coordinates"]
+    q = CASES["ur5_crank"][0]
+    good = f(q=q, q_dot=np.zeros(6), s_guess=np.array([0.3, 0.0]), A=np.ones(6))
+    assert f.last_status == 0 and good["converged"].item() == 1
+    out = f(q=q, q_dot=np.zeros(6), s_guess=good["s"] + np.array([3.13, 0.0]), A=np.ones(6))
+    assert f.last_status == 1 and out["converged"].item() == 0
+    assert out["iterations"].item() == 10 and np.all(np.isfinite(out["s"]))
+    assert out["residual"].item() > 1e-6
+    off = f(q=q + np.array([0, 0.05, 0, 0, 0, 0]), q_dot=np.zeros(6), s_guess=good["s"],
+            A=np.ones(6))
+    assert f.last_status == 0 and off["residual"].item() > 0.01
+
+
+def test_geometric_pivots_refuse_a_rank_deficient_T(tmp_path):
+    """An environment whose T loses rank at w = 0 (Γ_z = z0 − w³), outside the domain the
+    task declares (so the configuration check passes): at w = 0 environment (Tᵀ T),
+    filter_measures (Tᵀ W T) and environment_coordinates (Γ_sᵀ A Γ_s, from the guess w = 0)
+    return SINGULAR; at w = 0.5 they accept."""
+    from hybridgen.derive.codegen import generate
+
+    path = tmp_path / "cubic.toml"
+    path.write_text(CRANK.read_text().replace('name = "ur5_crank"', 'name = "cubic_plate"'))
+    path = _with(path, tmp_path, dynamic=["w"], kinematic=["x"], runtime=["m_p"],
+                 constants={"z0": 0.4}, parameters={"m_p": 1.0}, reactions=None,
+                 pose=["x", "0.1", "z0 - w^3", 3.0, 0.1, 0.2], inertia=[["m_p"]],
+                 bias=["0.5*w_dot"], domain={"w": [0.5, 1.0]})
+    task = dataclasses.replace(load_task(path), functions=(
+        "environment", "filter_measures", "environment_coordinates"))
+    mod = load(generate(task, tmp_path / "cubic_plate"))
+    q = CASES["ur5_crank"][0]
+    for w, ok in ((0.5, True), (0.0, False)):
+        s = np.array([w, 0.1])
+        calls = [("environment", dict(s=s, s_dot=np.ones(2), env_params=np.ones(1))),
+                 ("filter_measures", dict(s=s, v_m=np.ones(6), F_m=np.ones(6), W=np.eye(6))),
+                 ("environment_coordinates", dict(q=q, q_dot=np.zeros(6), s_guess=s,
+                                                  A=np.ones(6)))]
+        for fn, inputs in calls:
+            if ok:
+                assert mod[fn](**inputs)["pivot_ratio"].item() > 1e-3
+            else:
+                with pytest.raises(StatusError, match="SINGULAR"):
+                    mod[fn](**inputs)

@@ -63,6 +63,12 @@ def _has_converged(spec: dict) -> bool:
     return any("converged" in p["checks"] for p in spec["outputs"])
 
 
+def _accepted(fn: GeneratedFunction) -> list[int]:
+    """The codes of an accepted call: OK, and NOT_CONVERGED where a fixed-iteration solve may
+    stop short (degraded, outputs kept: not a refusal)."""
+    return [CODE["OK"]] + ([CODE["NOT_CONVERGED"]] if _has_converged(fn.spec) else [])
+
+
 @cache
 def module(task: str) -> GeneratedModule:
     return load(ROOT / "generated" / task)
@@ -142,7 +148,7 @@ def test_valid_inputs_are_accepted(task, fn_name):
     by the one change the test makes."""
     fn = function(task, fn_name)
     status, out = c_batch(task, fn, valid_inputs(fn))
-    assert (status == CODE["OK"]).all(), status
+    assert np.isin(status, _accepted(fn)).all(), status
     assert np.isfinite(out).all()
 
 
@@ -244,7 +250,16 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "unknown_env_control": _repeated_column("S1"),
     "cole_control": _zero_configuration,
     "hand_control": _zero_configuration,
+    "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
+    "force_control": _zero_configuration,
+    "motion_control": _zero_configuration,
 }
+# Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
+# fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
+# reaches SINGULAR here; tests/test_dynamic_environment.py generates an environment whose T
+# loses rank and shows SINGULAR for each of them
+# (test_geometric_pivots_refuse_a_rank_deficient_T).
+GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates"}
 # (task, function) whose pivot output is a constant: no input can make it singular. Checked
 # structurally (the derived pivot output depends on no input) by the test.
 CONSTANT_PIVOT = {
@@ -284,6 +299,10 @@ def test_singular_factorisation_is_refused(task, fn_name):
         k = derived.index_out("pivot_ratio")
         assert all(derived.sparsity_jac(i, k).nnz() == 0 for i in range(derived.n_in()))
         return
+    if fn_name in GEOMETRIC_PIVOT:
+        status, _ = c_batch(task, fn, valid_inputs(fn))
+        assert np.isin(status, _accepted(fn)).all(), status
+        return
     assert fn_name in PIVOT_RECIPES, f"{task}.{fn_name} has a pivot output and no recipe"
     samples = [PIVOT_RECIPES[fn_name](values) for values in valid_inputs(fn)]
     status, out = c_batch(task, fn, samples)
@@ -294,9 +313,25 @@ def test_singular_factorisation_is_refused(task, fn_name):
 
 
 # Function kind -> an input change that makes its fixed-iteration solve stop short of its
-# tolerance (NOT_CONVERGED). No committed function has a "converged" output yet; the
-# contract_probe's recipe is in test_probe_not_converged_keeps_the_outputs.
-NOT_CONVERGED_RECIPES: dict[str, Callable[[dict], dict]] = {}
+# tolerance (NOT_CONVERGED); the contract_probe's recipe is in
+# test_probe_not_converged_keeps_the_outputs. environment_coordinates (paper 003): the valid
+# samples' random q puts the frame ~1 m off the environment, a least-squares fit with a large
+# residual on which Gauss-Newton converges only linearly, so ten steps stop short, unless
+# Gamma is affine in s (then one step is exact: ``_fit_is_linear``).
+NOT_CONVERGED_RECIPES: dict[str, Callable[[dict], dict]] = {
+    "environment_coordinates": lambda values: values,
+}
+
+
+def _fit_is_linear(task: str) -> bool:
+    """Whether the task's environment pose Gamma(s) (manifest) has a constant Jacobian."""
+    import sympy as sp
+
+    env = MANIFESTS[task]["environment"]
+    s = sp.symbols(env["dynamic"] + env["kinematic"], real=True)
+    names = {str(x): x for x in s}
+    Gamma = sp.Matrix([sp.sympify(e, locals=names) for e in env["pose"]])
+    return not Gamma.jacobian(sp.Matrix(s)).free_symbols
 
 
 @pytest.mark.parametrize("task", sorted(MANIFESTS))
@@ -313,6 +348,9 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         fn = function(task, fn_name)
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
+        if fn_name == "environment_coordinates" and _fit_is_linear(task):
+            assert (status == CODE["OK"]).all(), status  # Gauss-Newton is exact in one step
+            continue
         assert (status == CODE["NOT_CONVERGED"]).all(), status
         assert np.isfinite(out).all() and (out != FILL).any()
         fn(**samples[0])
@@ -331,6 +369,11 @@ NO_OVERFLOW = {
     ("panda_push", "contact"),
     ("ur5_figure8", "surface"), ("ur5_figure8", "surface_coordinates"),
     ("ur5_sphere", "surface_coordinates"),
+    # paper 003: a plane's Gamma is affine in s (T constant, T_dot s_dot = 0, n_E linear); the
+    # fit's q enters through sin and cos, q_dot linearly, and A cancels in each step
+    ("ur5_spring_plate", "environment"), ("panda_rigid_plane", "environment"),
+    ("ur5_crank", "environment_coordinates"), ("ur5_spring_plate", "environment_coordinates"),
+    ("panda_rigid_plane", "environment_coordinates"),
 }
 
 
@@ -348,7 +391,7 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
-        assert np.isin(status, [CODE["OK"], CODE["NONFINITE_OUTPUT"]]).all(), status
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]]).all(), status
         assert not out[overflowed].any()
         if overflowed.any():
             reached.append(port.name)
@@ -382,7 +425,7 @@ def test_null_pointers_are_refused(task, fn_name):
     assert batch(1, None, out.ctypes.data, work.ctypes.data, None) == null
     assert batch(1, flat_in.ctypes.data, None, work.ctypes.data, None) == null
     assert batch(0, None, None, work.ctypes.data, None) == CODE["OK"]
-    assert batch(1, flat_in.ctypes.data, out.ctypes.data, work.ctypes.data, None) == CODE["OK"]
+    assert batch(1, flat_in.ctypes.data, out.ctypes.data, work.ctypes.data, None) in _accepted(fn)
     assert out.any()
 
 

@@ -113,7 +113,8 @@ PORT_LAMBDA_M = Port(_PER_LAMBDA, "λ_m", "(17), 003", "filtered measured force 
                      "(6 - k), from filter_measures", frame=_ON_Y)
 PORT_ENV_PARAMS = Port("per parameter (the task's environment.runtime)", "", "B_E, n_E, (8b), "
                        "003", "environment parameters given at run time, in the order of "
-                       "environment.runtime")
+                       "environment.runtime; each > 0 (inertias, dampings, stiffnesses of a "
+                       "passive environment)", checks=("positive",))
 PORT_TAU_0 = Port("N m|N", "τ_0", "u = Jᵀ f + (1 − Jᵀ J̄ᵀ) τ_0", "null-space torque (acts only "
                   "for nv > 6)")
 PORT_TAU = Port("N m|N", "u", "(20)/(22), 003", "joint torque command")
@@ -454,9 +455,9 @@ def build_environment_coordinates(task: Task) -> Derived:
     q = sig.input("q", robot.nq, PORT_Q)
     q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
     s_guess = sig.input("s_guess", spec.e, PORT_S_GUESS)
-    A = sig.input("A", POSE_SIZE, Port("1/m^2, 1/rad^2", "A", "(19), 003", "diagonal weights of "
-                                       "the pose error (6, > 0)", frame="world position and roll-pitch-yaw "
-                                       "angles", checks=("positive",)))
+    A = sig.input("A", POSE_SIZE, Port("1/m^2, 1/rad^2", "A", "(19), 003", "diagonal weights "
+                                       "of the pose error (6, > 0)", frame="world position and "
+                                       "roll-pitch-yaw angles", checks=("positive",)))
     sym = SymbolicRobot(robot, q)
     oMf = sym.frame_placement()
     p_m = cs.vertcat(oMf.p, rpy_from_rotation(oMf.R))

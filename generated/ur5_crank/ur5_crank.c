@@ -11944,6 +11944,7 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->env_params, 2)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (!ur5_crank_positive(in->env_params, 2)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   work->arg[0] = in->s;
   work->arg[1] = in->s_dot;
   work->arg[2] = in->env_params;
@@ -11998,6 +11999,7 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->u, 6) || !ur5_crank_finite(in->env_params, 2)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (!ur5_crank_positive(in->env_params, 2)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->s;
@@ -12160,6 +12162,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->lambda_m, 5) || !ur5_crank_finite(in->env_params, 2) || !ur5_crank_finite(in->s_K_des, 1) || !ur5_crank_finite(in->s_dot_K_des, 1) || !ur5_crank_finite(in->s_ddot_K_des, 1) || !ur5_crank_finite(in->K_P, 1) || !ur5_crank_finite(in->K_V, 1) || !ur5_crank_finite(in->lambda_A_des, 1) || !ur5_crank_finite(in->K_FA, 1) || !ur5_crank_finite(in->lambda_R_des, 4) || !ur5_crank_finite(in->K_FR, 16) || !ur5_crank_finite(in->tau_0, 6)) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (!ur5_crank_positive(in->env_params, 2)) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_P, 1, 0.0, l)) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_V, 1, 0.0, l)) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_FA, 1, 1.0, l)) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }
@@ -12230,6 +12233,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->lambda_m, 5) || !ur5_crank_finite(in->env_params, 2) || !ur5_crank_finite(in->s_D_des, 1) || !ur5_crank_finite(in->s_dot_D_des, 1) || !ur5_crank_finite(in->s_ddot_D_des, 1) || !ur5_crank_finite(in->K_PD, 1) || !ur5_crank_finite(in->K_VD, 1) || !ur5_crank_finite(in->s_K_des, 1) || !ur5_crank_finite(in->s_dot_K_des, 1) || !ur5_crank_finite(in->s_ddot_K_des, 1) || !ur5_crank_finite(in->K_P, 1) || !ur5_crank_finite(in->K_V, 1) || !ur5_crank_finite(in->lambda_R_des, 4) || !ur5_crank_finite(in->K_FR, 16) || !ur5_crank_finite(in->tau_0, 6)) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (!ur5_crank_positive(in->env_params, 2)) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_PD, 1, 0.0, l)) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_VD, 1, 0.0, l)) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_P, 1, 0.0, l)) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }

@@ -186,8 +186,9 @@ size_t ur5_crank_dynamics_sizeof(int which);
  *       unit per coordinate: m for a length, rad for an angle; frame: environment coordinates s = (s_D, s_K); symbol s; p = Gamma(s), (4), 003
  *   s_dot[2] environment coordinate rates (e)
  *       unit per coordinate: m/s for a length, rad/s for an angle; frame: environment coordinates s = (s_D, s_K); symbol s_dot; v = T s_dot, (5), 003
- *   env_params[2] environment parameters given at run time, in the order of environment.runtime
+ *   env_params[2] environment parameters given at run time, in the order of environment.runtime; each > 0 (inertias, dampings, stiffnesses of a passive environment)
  *       unit per parameter (the task's environment.runtime); B_E, n_E, (8b), 003
+ *       checked: positive
  * Outputs:
  *   p[6] frame pose: position, roll-pitch-yaw
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p = Gamma(s); (4), 003
@@ -262,8 +263,9 @@ size_t ur5_crank_environment_sizeof(int which);
  *       unit per coordinate: m/s for a length, rad/s for an angle; frame: environment coordinates s = (s_D, s_K); symbol s_dot; v = T s_dot, (5), 003
  *   u[6] joint torque applied
  *       unit N m|N; symbol u; B q_ddot + n = u - J^T F, (8a), 003
- *   env_params[2] environment parameters given at run time, in the order of environment.runtime
+ *   env_params[2] environment parameters given at run time, in the order of environment.runtime; each > 0 (inertias, dampings, stiffnesses of a passive environment)
  *       unit per parameter (the task's environment.runtime); B_E, n_E, (8b), 003
+ *       checked: positive
  * Outputs:
  *   Q[6x6, column-major] [(Phi_e + J B^-1 J^T) Y_A, J B^-1 J^T Y_R, T_K] (6 x 6)
  *       unit mixed (per column: lambda_A, lambda_R, s_ddot_K); frame: rows: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Q; (10a), (A5), 003
@@ -489,8 +491,9 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
  *       unit per coordinate: m/s for a length, rad/s for an angle; frame: environment coordinates s = (s_D, s_K); symbol s_dot_m; (17), 003
  *   lambda_m[5] filtered measured force parameters (6 - k), from filter_measures
  *       unit per column of Y: N for a force, N m for a moment (lambda_A: N per m of s_D, N m per rad); frame: coordinates on the columns of Y = [Y_A Y_R]; symbol lambda_m; (17), 003
- *   env_params[2] environment parameters given at run time, in the order of environment.runtime
+ *   env_params[2] environment parameters given at run time, in the order of environment.runtime; each > 0 (inertias, dampings, stiffnesses of a passive environment)
  *       unit per parameter (the task's environment.runtime); B_E, n_E, (8b), 003
+ *       checked: positive
  *   s_K_des[1] desired s_K
  *       unit per coordinate: m for a length, rad for an angle; frame: s_K; symbol s_K,des; (24), 003
  *   s_dot_K_des[1] desired rate of s_K
@@ -613,8 +616,9 @@ size_t ur5_crank_force_control_sizeof(int which);
  *       unit per coordinate: m/s for a length, rad/s for an angle; frame: environment coordinates s = (s_D, s_K); symbol s_dot_m; (17), 003
  *   lambda_m[5] filtered measured force parameters (6 - k), from filter_measures
  *       unit per column of Y: N for a force, N m for a moment (lambda_A: N per m of s_D, N m per rad); frame: coordinates on the columns of Y = [Y_A Y_R]; symbol lambda_m; (17), 003
- *   env_params[2] environment parameters given at run time, in the order of environment.runtime
+ *   env_params[2] environment parameters given at run time, in the order of environment.runtime; each > 0 (inertias, dampings, stiffnesses of a passive environment)
  *       unit per parameter (the task's environment.runtime); B_E, n_E, (8b), 003
+ *       checked: positive
  *   s_D_des[1] desired s_D
  *       unit per coordinate: m for a length, rad for an angle; frame: s_D; symbol s_D,des; (26), 003
  *   s_dot_D_des[1] desired rate of s_D

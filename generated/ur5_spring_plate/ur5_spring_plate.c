@@ -11129,6 +11129,7 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_spring_plate_positive(in->env_params, 3)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->s;
   work->arg[1] = in->s_dot;
   work->arg[2] = in->env_params;
@@ -11183,6 +11184,7 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->u, 6) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_spring_plate_positive(in->env_params, 3)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->s;
@@ -11345,6 +11347,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_A_des, 1) || !ur5_spring_plate_finite(in->K_FA, 1) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_spring_plate_positive(in->env_params, 3)) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   { casadi_real l[9]; if (!ur5_spring_plate_spd(in->K_P, 3, 0.0, l)) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
   { casadi_real l[9]; if (!ur5_spring_plate_spd(in->K_V, 3, 0.0, l)) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
   { casadi_real l[1]; if (!ur5_spring_plate_spd(in->K_FA, 1, 1.0, l)) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
@@ -11415,6 +11418,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_D_des, 1) || !ur5_spring_plate_finite(in->s_dot_D_des, 1) || !ur5_spring_plate_finite(in->s_ddot_D_des, 1) || !ur5_spring_plate_finite(in->K_PD, 1) || !ur5_spring_plate_finite(in->K_VD, 1) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (!ur5_spring_plate_positive(in->env_params, 3)) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   { casadi_real l[1]; if (!ur5_spring_plate_spd(in->K_PD, 1, 0.0, l)) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
   { casadi_real l[1]; if (!ur5_spring_plate_spd(in->K_VD, 1, 0.0, l)) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
   { casadi_real l[9]; if (!ur5_spring_plate_spd(in->K_P, 3, 0.0, l)) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
