@@ -97,7 +97,89 @@ def _demo(args: argparse.Namespace) -> int:
         print(f"{name}: {checkpoints} -> {path}")
     _contact_demos(root, Path(args.out))
     _surface_demos(root, Path(args.out))
+    _environment_demos(root, Path(args.out))
     return 0
+
+
+W_ALPHA = np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01])  # (15) with alpha = 0.1 m
+# A metric with no structural zeros (its W-orthogonal complements are not coordinate axes):
+# the filter's removal of W-orthogonal measurement components is then rounding, not exact.
+W_GENERAL = (lambda A: A @ A.T + 0.5 * np.eye(6))(
+    np.array([[1.0, 0.2, -0.1, 0.0, 0.3, 0.1], [0.0, 0.8, 0.2, -0.2, 0.0, 0.1],
+              [0.1, 0.0, 1.2, 0.1, -0.1, 0.0], [0.0, 0.1, 0.0, 0.3, 0.05, -0.02],
+              [0.2, 0.0, 0.1, 0.0, 0.25, 0.03], [0.0, -0.1, 0.0, 0.02, 0.0, 0.2]]))
+
+
+def _environment_demos(root: Path, out: Path) -> None:
+    """Paper 003 (De Luca-Manes): the UR5 turning a crank (motion_control, force_control), the
+    UR5 pressing a spring plate and the Panda pressing a rigid plane (force_control), every
+    tick on the generated C (environment_coordinates, filter_measures, the law) at 1 kHz."""
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.scenarios import dynamic_environment as de
+    from hybridgen.runtime.scenarios.common import second_order_decay
+    from hybridgen.runtime.scenarios.plots import plot_crank_003, plot_plane_003, plot_plate_003
+
+    def task_module(name: str):
+        return load(root / "generated" / name), load_task(root / "tasks" / f"{name}.toml")
+
+    crank = task_module("ur5_crank")
+    motion = de.crank_motion(*crank, duration=2.5)
+    f, p = motion.figures, motion.predicted
+    continuous = second_order_decay(np.array([0.3]), 1.0, 0.0, 100.0, 20.0)[0]
+    print(f"ur5_crank (motion_control): e_D(0.3 s)/e_D(0) = {f['e_D_ratio']:.5f} (predicted "
+          f"{p['e_D_ratio']:.5f}, ZOH; continuous {continuous:.5f}); e_K(0.3 s)/e_K(0) = "
+          f"{f['e_K_ratio']:.5f} (predicted {p['e_K_ratio']:.5f}); |e_D| after 1 s "
+          f"{f['e_D_late']:.1e} rad; |lambda_R| {f['lambda_R_max']:.1e}; fit not converged "
+          f"{int(f['not_converged'])} ticks")
+    force = de.crank_force(*crank, duration=2.0)
+    f = force.figures
+    print(f"ur5_crank (force_control): |theta - own dynamics| {f['own_dynamics_error']:.2e} rad "
+          f"over {f['travel']:.3f} rad travelled (lambda_A_ref held), "
+          f"{f['own_dynamics_drift_error']:.2e} rad with the hold's drift; |lambda_A - "
+          f"lambda_A_ref| {f['lambda_A_vs_ref']:.1e} N m; |s_ddot_D - plant| "
+          f"{f['s_ddot_D_vs_plant']:.1e} rad/s^2")
+    print(f"ur5_crank -> {plot_crank_003(motion, force, out / 'crank_003.png')}")
+
+    plate = task_module("ur5_spring_plate")
+    late = de.plate_press(*plate, duration=3.0)
+    same = de.plate_press(*plate, duration=0.1, sensor="same")
+    _print_press("ur5_spring_plate", late, same)
+    f = late.figures
+    print(f"ur5_spring_plate (own dynamics): |w - own dynamics| {f['own_dynamics_error']:.2e} m "
+          f"over {f['travel']:.2e} m travelled (lambda_A_ref held), "
+          f"{f['own_dynamics_drift_error']:.2e} m with the hold's drift")
+    clean = de.plate_press(*plate, duration=0.3, W=W_GENERAL)
+    noisy = de.plate_press(*plate, duration=0.3, W=W_GENERAL,
+                           off_model=de.off_model_components())
+    o = de.off_model_figures(clean, noisy)
+    w_ind = de.w_independence(clean.setup, clean.log, "force_control", [W_ALPHA, W_GENERAL])
+    print(f"ur5_spring_plate (off-model measurements): residual_v max {o['residual_v_max']:.3f} "
+          f"(clean {o['residual_v_clean']:.1e}), residual_F max {o['residual_F_max']:.3f} (clean "
+          f"{o['residual_F_clean']:.1e}); |dtau|/|tau| {o['tau_change']:.1e}, |ds| "
+          f"{o['s_change']:.1e}; W-independence {w_ind:.1e}")
+    print(f"ur5_spring_plate -> {plot_plate_003(late, same, out / 'plate_003.png')}")
+
+    plane = task_module("panda_rigid_plane")
+    late = de.plane_press(*plane, duration=3.0)
+    same = de.plane_press(*plane, duration=0.1, sensor="same")
+    _print_press("panda_rigid_plane", late, same)
+    equality = de.equality_with_000(load(root / "generated" / "panda_plane"), late)
+    print(f"panda_rigid_plane (000): |tau_003 - tau_000| / |tau| max {equality.max():.1e} over "
+          f"{equality.size} ticks (decoupled_control of panda_plane, N = Y_R, T = T_K)")
+    print(f"panda_rigid_plane -> {plot_plane_003(late, same, equality, out / 'plane_003.png')}")
+
+
+def _print_press(name: str, late, same) -> None:
+    f, p = late.figures, late.predicted
+    same_error = max(abs(same.figures["e_F_first"]), same.figures["e_F_after_1_tick"])
+    print(f"{name} (force_control): late sensor e[k]/e[k-1] = {f['force_ratio_mean']:.6f} "
+          f"(predicted {p['force_ratio']:.6f}; spread {f['force_ratio_spread']:.1e} over "
+          f"{int(f['ratio_ticks'])} ticks); e(0) = {f['e_F_first']:.6f} N (predicted "
+          f"{p['e_F_first']:.6f} N); |e| after 20 ticks {f['e_F_after_20_ticks']:.1e} N; "
+          f"same-tick |e| from the first tick {same_error:.1e} N "
+          f"(predicted 0); e_K(0.3 s)/e_K(0) = {f['e_K_ratio']:.5f} (predicted "
+          f"{p['e_K_ratio']:.5f}); fit not converged {int(f['not_converged'])} ticks")
 
 
 def _surface_demos(root: Path, out: Path) -> None:

@@ -161,3 +161,178 @@ def plot_hand(log: Log, trajectory: Trajectory, path: str | Path) -> Path:
     ax.set_ylabel("μ f_n − |f_t| per finger [N]")
     ax.set_xlabel("t [s]")
     return save_figure(fig, path)
+
+
+_PAPER_003 = "003 (De Luca–Manes)"
+
+
+def plot_crank_003(motion: Any, force: Any, path: str | Path) -> Path:
+    """003 on the UR5 crank (``dynamic_environment.crank_motion`` and ``crank_force``
+    results): θ against θ_des under motion_control, e_D with its ZOH prediction, λ_A under
+    force_control and the crank's own dynamics (21) against the measured θ."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    log, c = motion.log, motion.curves
+    t = log["t"]
+    ax = axes[0, 0]
+    ax.plot(t, log["s"][:, 0], lw=1.5, label="θ (plant)")
+    ax.plot(t, c["theta_des"], "k--", lw=1, label="θ_des (quintic, 1.5 rad in 2 s)")
+    ax.plot(t, log["s"][:, 1], lw=1.2, label="ψ (handle turn), ψ_des = 0")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("crank angle θ, handle angle ψ [rad]")
+    ax.set_title(f"{_PAPER_003}: motion_control turns the crank", fontsize=10)
+    ax.legend(loc="center right")
+    ax = axes[0, 1]
+    ax.semilogy(t, np.abs(c["e_D"]) + 1e-12, lw=1.5, label="|e_D| = |θ_des − θ| (plant)")
+    ax.semilogy(t, np.abs(c["e_D_pred"]) + 1e-12, "k--", lw=1,
+                label="predicted: ZOH of ë + K_VD ė + K_PD e = 0 (with θ_des's remainder)")
+    ax.semilogy(t, np.abs(c["e_K"]) + 1e-12, lw=1.2, label="|e_K| = |ψ_des − ψ|")
+    ax.semilogy(t, np.abs(c["e_K_pred"]) + 1e-12, ":", color="gray", lw=1.5,
+                label="predicted e_K (ZOH)")
+    ax.set_ylim(1e-8, 0.1)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("position error [rad]")
+    ax.set_title(f"{_PAPER_003}: motion_control, e_D, e_K decay (K_P = 100, K_V = 20)",
+                 fontsize=10)
+    ax.legend(loc="upper right", fontsize=8)
+    log, c = force.log, force.curves
+    t = log["t"]
+    ax = axes[1, 0]
+    ax.plot(t, log["ref_lambda_A_des"][:, 0], "k--", lw=1, label="λ_A,des")
+    ax.plot(t, c["lambda_A_ref"], lw=1.5, label="λ_A,ref (25), late sensor")
+    ax.plot(t, log["lambda"][:, 0], ":", lw=2, label="λ_A on the plant (tick start)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("active torque on the crank λ_A [N m]")
+    ax.set_title(f"{_PAPER_003}: force_control drives the crank (K_FA = 0.5)", fontsize=10)
+    ax.legend(loc="upper right")
+    ax = axes[1, 1]
+    theta = log["s"][:, 0]
+    ax.plot(t, theta, lw=1.5, label="θ (plant)")
+    ax.plot(t, c["theta_own"], "k--", lw=1, label="own dynamics I_c θ̈ + b_c θ̇ = λ_A,ref")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("crank angle θ [rad]")
+    ax.set_title(f"{_PAPER_003}: force_control, the environment left in (21)", fontsize=10)
+    twin = ax.twinx()
+    twin.plot(t, 1e3 * (theta - c["theta_own"]), color="tab:red", lw=1,
+              label="θ − own (λ_A,ref held) [mrad]")
+    twin.plot(t, 1e3 * (theta - c["theta_drift"]), color="tab:green", lw=1,
+              label="θ − own (with the hold's drift) [mrad]")
+    twin.set_ylabel("difference [mrad]")
+    lines = ax.get_legend_handles_labels()
+    more = twin.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="center right", fontsize=8)
+    return save_figure(fig, path)
+
+
+def _force_error_panel(ax: Any, late: Any, same: Any, ticks: int, unit: str) -> None:
+    """|e_λ| per tick with the late and the same-tick sensor, and the late prediction."""
+    for label, res in (("late sensor", late), ("same-tick sensor", same)):
+        e = np.abs(res.curves["e_F"][:ticks]) + 1e-15
+        ax.semilogy(np.arange(e.size), e, "o-", ms=3, lw=1, label=f"|e_λ| measured, {label}")
+    pred = np.abs(late.curves["e_F_pred"][:ticks])
+    ax.semilogy(np.arange(pred.size), pred + 1e-15, "k--", lw=1,
+                label="predicted, late: e[k] = −K_F e[k−1] (K_F = 0.5)")
+    ax.axhline(1e-9, color="gray", ls=":", lw=1,
+               label="predicted, same tick: (1 + K_F) e = 0 (rounding)")
+    ax.set_xlabel("tick k (1 ms)")
+    ax.set_ylabel(f"force error |λ_des − λ| [{unit}]")
+    ax.set_ylim(1e-16, 10)
+    ax.legend(loc="upper right", fontsize=8)
+
+
+def _first_ticks(ax: Any, t: np.ndarray, value: np.ndarray, desired: np.ndarray,
+                 ticks: int = 25) -> None:
+    """An inset with the first ``ticks`` ticks (the force error's decay) as points."""
+    inset = ax.inset_axes([0.45, 0.35, 0.5, 0.4])
+    inset.plot(1e3 * t[:ticks], value[:ticks], "o-", ms=2.5, lw=0.8)
+    inset.plot(1e3 * t[:ticks], desired[:ticks], "k--", lw=0.8)
+    inset.set_xlabel("t [ms]", fontsize=7)
+    inset.tick_params(labelsize=7)
+
+
+def plot_plate_003(late: Any, same: Any, path: str | Path) -> Path:
+    """003 on the spring plate (``dynamic_environment.plate_press``): the pressing force
+    against the desired, the force error per tick (late and same-tick sensor) with the
+    derived decay, the path in x-y and the plate's travel against its own dynamics."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    log, c = late.log, late.curves
+    t = log["t"]
+    ax = axes[0, 0]
+    ax.plot(t, log["lambda"][:, 0], lw=1.5, label="λ_A on the plant (pressing force)")
+    ax.plot(t, log["ref_lambda_A_des"][:, 0], "k--", lw=1, label="λ_A,des = 10 N")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("pressing force λ_A [N]")
+    ax.set_ylim(0, 14)
+    ax.set_title(f"{_PAPER_003}: force_control presses the spring plate", fontsize=10)
+    _first_ticks(ax, t, log["lambda"][:, 0], log["ref_lambda_A_des"][:, 0])
+    ax.legend(loc="lower right")
+    ax = axes[0, 1]
+    _force_error_panel(ax, late, same, 40, "N")
+    ax.set_title(f"{_PAPER_003}: force_control, force error (start 6 N)", fontsize=10)
+    ax = axes[1, 0]
+    ax.plot(1e3 * c["s_K_des"][:, 0], 1e3 * c["s_K_des"][:, 1], "k--", lw=1,
+            label="desired: 5 cm line at 2 cm/s")
+    ax.plot(1e3 * log["s"][:, 1], 1e3 * log["s"][:, 2], lw=1.5, label="tool on the plate")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{_PAPER_003}: force_control, path in x-y (s_K, (24))", fontsize=10)
+    ax.legend(loc="lower right")
+    ax = axes[1, 1]
+    w = log["s"][:, 0]
+    ax.plot(t, 1e3 * w, lw=1.5, label="plate travel w (plant)")
+    ax.plot(t, 1e3 * c["w_own"], "k--", lw=1,
+            label="own dynamics m_p ẅ + b_p ẇ + k_p w = λ_A,ref")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("plate travel w [mm]")
+    ax.set_title(f"{_PAPER_003}: force_control, the environment left in (21)", fontsize=10)
+    twin = ax.twinx()
+    twin.plot(t, 1e6 * (w - c["w_own"]), color="tab:red", lw=1,
+              label="w − own (λ_A,ref held) [µm]")
+    twin.plot(t, 1e6 * (w - c["w_drift"]), color="tab:green", lw=1,
+              label="w − own (with the hold's drift) [µm]")
+    twin.set_ylabel("difference [µm]")
+    lines, more = ax.get_legend_handles_labels(), twin.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], loc="center right", fontsize=8)
+    return save_figure(fig, path)
+
+
+def plot_plane_003(late: Any, same: Any, equality: np.ndarray, path: str | Path) -> Path:
+    """003 with d = 0 (``dynamic_environment.plane_press``): the normal force against the
+    desired, its error per tick, e_K with its ZOH prediction and |τ_003 − τ_000| / |τ|
+    (paper 000's decoupled_control on the same states) per tick."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8))
+    log, c = late.log, late.curves
+    t = log["t"]
+    ax = axes[0, 0]
+    ax.plot(t, log["lambda"][:, 0], lw=1.5, label="λ_R[0] on the plant (normal force)")
+    ax.plot(t, log["ref_lambda_R_des"][:, 0], "k--", lw=1, label="λ_R,des[0] = −10 N (down)")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("normal force λ_R[0] [N] (+z up, robot on plane)")
+    ax.set_title(f"{_PAPER_003}: force_control (d = 0) presses the rigid plane",
+                 fontsize=10)
+    _first_ticks(ax, t, log["lambda"][:, 0], log["ref_lambda_R_des"][:, 0])
+    ax.legend(loc="upper right")
+    ax = axes[0, 1]
+    _force_error_panel(ax, late, same, 40, "N")
+    ax.set_title(f"{_PAPER_003}: force_control, normal force error (start −6 N)",
+                 fontsize=10)
+    ax = axes[1, 0]
+    j = int(late.figures["e_K_index"])
+    ax.semilogy(t, np.abs(c["e_K"][:, j]) + 1e-12, lw=1.5, label="|e_K| (yaw) measured")
+    ax.semilogy(t, np.abs(c["e_K_pred"]) + 1e-12, "k--", lw=1,
+                label="predicted: ZOH of ë + K_V ė + K_P e = 0")
+    ax.set_ylim(1e-8, 0.1)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("yaw error [rad]")
+    ax.set_title(f"{_PAPER_003}: force_control, s_K error decay (24)", fontsize=10)
+    ax.legend(loc="upper right")
+    ax = axes[1, 1]
+    ax.semilogy(np.arange(equality.size), equality + 1e-18, "o", ms=3)
+    ax.set_xlabel("sampled tick")
+    ax.set_ylabel("|τ_003 − τ_000| / |τ_003|")
+    ax.set_title(f"{_PAPER_003} force_control vs 000 decoupled_control, same states",
+                 fontsize=10)
+    return save_figure(fig, path)

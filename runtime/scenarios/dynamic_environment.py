@@ -1,0 +1,680 @@
+"""Closed-loop scenarios of paper 003 (De Luca–Manes) on the generated C, against the KKT plant
+``CoupledPlant`` of (8)–(9) with the task's own [environment] expressions (``SpecEnvironment``).
+
+Every 1 ms tick runs what a user would run, all generated:
+
+    environment_coordinates(q, q̇, s_prev, A = 1)  -> s_m, v_m          (18)–(19)
+    filter_measures(s_m, v_m, F_m, W)              -> ṡ_m, λ_m          (17)
+    force_control (20), (24)–(25) | motion_control (22), (24), (26)  -> u
+
+and the plant integrates with u held over the tick (zero-order hold, RK4, optional sub-steps).
+F_m is the wrench the robot exerts on the environment as a sensor gives it: ``sensor="late"``
+(default) is the plant's exact (unstabilised) wrench at the start of the previous tick, under
+the previous torque (one sample late); ``sensor="same"`` is the exact same-tick wrench, the
+fixed point F = F_plant(x, u(F)) of the affine loop measurement → law → plant, solved exactly
+from e + 1 evaluations (7 for the 6 wrench entries).
+
+Predicted error dynamics (derived; the tests compare the measurements with them):
+
+- positions (24), (26): the law gives s̈ = a_ref at each tick's start and the torque is held,
+  so with the plant's acceleration constant over the tick the error e = s_des − s follows the
+  exact zero-order-hold solution of ë + K_V ė + K_P e = 0 (``zoh_prediction``), forced by the
+  desired trajectory's Taylor remainder over the tick (zero for a line at constant speed);
+- forces (25), (24): the closed loop (21) gives λ = λ_ref = λ_des + K_F (λ_des − λ_m) at the
+  tick's start. With the same-tick λ_m = λ this is (I + K_F) e_λ = 0: e_λ = 0 from the first
+  tick. With the one-sample-late λ_m[k] = λ[k−1] (and Y constant) it is
+  e[k] = −K_F (e[k−1] + λ_des[k] − λ_des[k−1]): for a constant λ_des and K_F = 0.5 the error
+  halves and flips sign every tick;
+- the environment (21): under force control s_D moves by its own dynamics
+  B_E s̈_D + n_E = T_Dᵀ Y_A λ_A,ref (= λ_A,ref, the W_alpha rule) (``own_dynamics``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from functools import partial
+
+import numpy as np
+
+from ...derive.task import Task
+from ..core import GeneratedModule
+from ..simulation import CoupledPlant, State, rk4_step
+from .common import Log, relative
+from .environments import SpecEnvironment, robot_on_environment
+
+References = Callable[[float], dict[str, np.ndarray]]
+OffModel = Callable[[int, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+CRANK_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
+PLATE_Q = np.array([0.3, -1.6, 1.6, -1.57, -1.57, 0.0])
+PLANE_Q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
+PLATE_S0 = np.array([0.0, 0.421, 0.245, 0.0])
+PLANE_S0 = np.array([0.48, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Scalar gains, applied as multiples of the identity: K_P, K_V on s_K (24), K_PD, K_VD on
+    s_D (26), K_FA on λ_A (25), K_FR on λ_R (24). ω = 10 rad/s, critically damped."""
+
+    K_P: float = 100.0
+    K_V: float = 20.0
+    K_PD: float = 100.0
+    K_VD: float = 20.0
+    K_FA: float = 0.5
+    K_FR: float = 0.5
+
+
+@dataclass
+class Setup:
+    """A task's generated module, the plant on the task's environment and its runtime
+    parameters (``env_params``, empty dict when the task has none)."""
+
+    task: Task
+    module: GeneratedModule
+    plant: CoupledPlant
+    params: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def d(self) -> int:
+        return self.plant.d
+
+    @property
+    def k(self) -> int:
+        return self.plant.k
+
+    @property
+    def n_reactions(self) -> int:
+        return 6 - self.plant.e
+
+    def Y(self, s: np.ndarray) -> np.ndarray:
+        return np.asarray(self.module["environment"](s=s, s_dot=np.zeros_like(s),
+                                                     **self.params)["Y"])
+
+    def state_at(self, s: np.ndarray, q_guess: np.ndarray) -> State:
+        """At rest with the frame at Γ(s)."""
+        q = robot_on_environment(self.plant, s, q_guess)
+        return State(q, np.zeros(self.task.robot.nv), np.asarray(s, float).copy(),
+                     np.zeros(s.size))
+
+
+def setup(module: GeneratedModule, task: Task, params: np.ndarray | None = None) -> Setup:
+    spec = task.environment
+    if spec is None:
+        raise ValueError(f"task '{task.name}' has no [environment] table")
+    env = SpecEnvironment(spec, None if params is None else [float(p) for p in params])
+    plant = CoupledPlant(task.robot.model, env, task.robot.frame)
+    extra = {"env_params": env.params.copy()} if spec.params else {}
+    return Setup(task, module, plant, extra)
+
+
+def _gain_inputs(st: Setup, law: str, g: Gains) -> dict[str, np.ndarray]:
+    d, k, r = st.d, st.k, st.n_reactions
+    out: dict[str, np.ndarray] = {}
+    if k:
+        out.update(K_P=g.K_P * np.eye(k), K_V=g.K_V * np.eye(k))
+    if r:
+        out["K_FR"] = g.K_FR * np.eye(r)
+    if d and law == "force_control":
+        out["K_FA"] = g.K_FA * np.eye(d)
+    if d and law == "motion_control":
+        out.update(K_PD=g.K_PD * np.eye(d), K_VD=g.K_VD * np.eye(d))
+    return out
+
+
+def plant_lambda(st: Setup, x: State, F: np.ndarray) -> np.ndarray:
+    """λ = Y⁺ F on the plant's own s."""
+    return np.linalg.lstsq(st.Y(x.y), F, rcond=None)[0]
+
+
+def run(st: Setup, law: str, state0: State, references: References, duration: float,
+        dt: float = 1e-3, gains: Gains = Gains(), sensor: str = "late",
+        F_start: np.ndarray | None = None, W: np.ndarray | None = None,
+        off_model: OffModel | None = None, substeps: int = 1) -> Log:
+    """The sampled loop of the module docstring with ``law`` ("force_control" or
+    "motion_control"); ``references(t)`` gives the law's desired inputs (s_K_des, ...,
+    lambda_R_des), ``gains`` the gains, W the filter's metric (default 1). ``F_start``: the
+    late sensor's reading at the first tick (default: the plant's wrench under the first
+    tick's law with the force gains zero, i.e. already at the desired force). ``off_model(k,
+    T, Y, W) -> (v_off, F_off)`` is added to the measured twist and wrench each tick.
+
+    Logged per tick k (at its start, the plant's state x_k): t, the plant's s, ṡ, s̈ and
+    λ = Y⁺F (exact, unstabilised, under the tick's torque), F; the measurements s_m, v_m,
+    ṡ_m, λ_m, F_m, the filter's residuals, the fit's converged / iterations; the law's
+    outputs (tau, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, a_D_ref, lambda_A,
+    e_D) and the references; and the plant state (q, v, y, y_dot)."""
+    if sensor not in ("late", "same"):
+        raise ValueError(f"sensor must be 'late' or 'same', got {sensor!r}")
+    mod, plant = st.module, st.plant
+    W = np.eye(6) if W is None else np.asarray(W, float)
+    fixed = _gain_inputs(st, law, gains)
+    fn = mod[law]
+    x, s_prev = state0, state0.y.copy()
+    log = Log()
+    steps = int(round(duration / dt))
+    F_prev = None if F_start is None else np.asarray(F_start, float)
+
+    for k in range(steps):
+        t = k * dt
+        refs = references(t)
+        ec = mod["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
+        s_m, v_m = ec["s"], ec["v"]
+        env = mod["environment"](s=s_m, s_dot=np.zeros_like(s_m), **st.params)
+        v_off, F_off = (np.zeros(6), np.zeros(6)) if off_model is None else \
+            off_model(k, env["T"], env["Y"], W)
+
+        control = partial(_tick, st, fn, x, s_m, v_m + v_off, F_off, W, {**refs, **fixed})
+        if sensor == "same":
+            F_m = _same_tick_wrench(plant, x, control)
+        else:
+            if F_prev is None:  # before t = 0: already at the desired forces
+                _, out0 = fn_zero_force(st, law, fn, x, s_m, v_m, refs, fixed)
+                F_prev = plant.solve(x, out0["tau"], stabilize=False).F
+            F_m = F_prev
+        fm, out = control(F_m)
+        tau = out["tau"]
+        dyn = plant.solve(x, tau, stabilize=False)
+        lam = plant_lambda(st, x, dyn.F)
+        log.add(t=t, s=x.y.copy(), s_dot=x.y_dot.copy(), s_ddot=dyn.s_ddot, F=dyn.F,
+                **{"lambda": lam}, s_m=s_m, v_m=v_m, s_dot_m=fm["s_dot"],
+                lambda_m=fm["lambda"], F_m=F_m, residual_v=fm["residual_v"].item(),
+                residual_F=fm["residual_F"].item(), converged=ec["converged"].item(),
+                iterations=ec["iterations"].item(), q=x.q.copy(), v=x.v.copy(),
+                v_off=v_off, F_off=F_off,
+                **{f"out_{n}": np.asarray(v).copy() for n, v in out.items()},
+                **{f"ref_{n}": np.asarray(v).copy() for n, v in refs.items()})
+        F_prev = dyn.F
+        s_prev = s_m
+        h = dt / substeps
+        for j in range(substeps):
+            x = rk4_step(plant, t + j * h, x, tau, h)
+    return log
+
+
+def _tick(st: Setup, fn, x: State, s_m: np.ndarray, v_m: np.ndarray, F_off: np.ndarray,
+          W: np.ndarray, inputs: dict, F_m: np.ndarray) -> tuple[dict, dict]:
+    """filter_measures then the law, from the measured wrench F_m (+ the off-model F_off);
+    the null-space torque τ_0 = −5 q̇ damps the self-motion of a redundant arm."""
+    fm = st.module["filter_measures"](s=s_m, v_m=v_m, F_m=F_m + F_off, W=W)
+    out = fn(q=x.q, q_dot=x.v, s=s_m, s_dot=fm["s_dot"], lambda_m=fm["lambda"], **st.params,
+             **inputs, tau_0=-5.0 * x.v)
+    return fm, out
+
+
+def fn_zero_force(st: Setup, law: str, fn, x: State, s_m: np.ndarray, v_m: np.ndarray,
+                  refs: dict, fixed: dict) -> tuple[dict, dict]:
+    """The law at x with its force gains set to zero and an ideal (model) measurement: the
+    torque that holds the desired forces exactly; its plant wrench is the late sensor's first
+    reading."""
+    mod = st.module
+    fm = mod["filter_measures"](s=s_m, v_m=v_m, F_m=np.zeros(6), W=np.eye(6))
+    zero = {n: np.zeros_like(v) for n, v in fixed.items() if n.startswith("K_F")}
+    out = fn(q=x.q, q_dot=x.v, s=s_m, s_dot=fm["s_dot"], lambda_m=fm["lambda"], **st.params,
+             **refs, **dict(fixed, **zero), tau_0=-5.0 * x.v)
+    return fm, out
+
+
+def _same_tick_wrench(plant: CoupledPlant, x: State,
+                      control: Callable[[np.ndarray], tuple[dict, dict]]) -> np.ndarray:
+    """F with F = F_plant(x, u(F)): the map is affine (the filter is linear in F_m, the law
+    affine in λ_m, the plant's wrench affine in u), h(F) = h0 + H F from 7 evaluations, then
+    (1 − H) F = h0."""
+    def h(F: np.ndarray) -> np.ndarray:
+        return plant.solve(x, control(F)[1]["tau"], stabilize=False).F
+
+    h0 = h(np.zeros(6))
+    H = np.column_stack([h(e) - h0 for e in np.eye(6)])
+    return np.linalg.solve(np.eye(6) - H, h0)
+
+
+# --- predictions ------------------------------------------------------------------------------
+
+
+def zoh_prediction(e0: float, de0: float, k_p: float, k_v: float, dt: float, steps: int,
+                   desired: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+                   ) -> np.ndarray:
+    """e_k (steps) of ë + K_V ė + K_P e = 0 sampled with the command held over each tick:
+    x+ = A x with A = [[1, dt], [0, 1]] − [dt²/2, dt] [k_p, k_v] (the double integrator's exact
+    zero-order hold). ``desired`` = (s_des, ṡ_des, s̈_des) at the ticks (steps + 1) adds the
+    reference's own motion over the tick that the held feedforward s̈_des(t_k) misses: the
+    Taylor remainders r_e = s_des,k+1 − (s_des + dt ṡ_des + dt²/2 s̈_des)_k and
+    r_v = ṡ_des,k+1 − (ṡ_des + dt s̈_des)_k."""
+    A = np.array([[1.0 - k_p * dt * dt / 2, dt - k_v * dt * dt / 2],
+                  [-k_p * dt, 1.0 - k_v * dt]])
+    x = np.array([e0, de0], float)
+    out = np.zeros(steps)
+    for k in range(steps):
+        out[k] = x[0]
+        x = A @ x
+        if desired is not None:
+            p, v, a = desired
+            x = x + np.array([p[k + 1] - p[k] - dt * v[k] - dt * dt / 2 * a[k],
+                              v[k + 1] - v[k] - dt * a[k]])
+    return out
+
+
+def late_force_prediction(e_start: np.ndarray, K_F: float, steps: int,
+                          lambda_des: np.ndarray | None = None) -> np.ndarray:
+    """e[k] = −K_F (e[k−1] + λ_des[k] − λ_des[k−1]) (steps x n) from e[−1] = ``e_start`` (the
+    force error of the reading before the first tick)."""
+    e = np.asarray(e_start, float).copy()
+    out = np.zeros((steps, e.size))
+    for k in range(steps):
+        step = 0.0 if lambda_des is None or k == 0 else lambda_des[k] - lambda_des[k - 1]
+        e = -K_F * (e + step)
+        out[k] = e
+    return out
+
+
+def own_dynamics(env: SpecEnvironment, s_D0: np.ndarray, s_D_dot0: np.ndarray,
+                 lambda_A: np.ndarray, dt: float, rates: np.ndarray | None = None,
+                 substeps: int = 10) -> np.ndarray:
+    """s_D at the ticks (len(lambda_A) + 1) of B_E s̈_D + n_E = λ_A (T_Dᵀ Y_A = 1) with
+    λ_A[k] + rates[k] τ over tick k (τ from 0 to dt; ``rates`` default 0: λ_A held): RK4
+    with ``substeps`` per tick on the task's own B_E, n_E (the environment left in (21))."""
+    s, v = np.asarray(s_D0, float).copy(), np.asarray(s_D_dot0, float).copy()
+    out = [s.copy()]
+    h = dt / substeps
+    lams = np.asarray(lambda_A, float).reshape(len(lambda_A), -1)
+    slopes = np.zeros_like(lams) if rates is None else np.asarray(rates, float).reshape(
+        lams.shape)
+
+    def acc(sk: np.ndarray, vk: np.ndarray, lam: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(env.B_E(sk), lam - env.n_E(sk, vk))
+
+    for lam0, slope in zip(lams, slopes, strict=True):
+        for j in range(substeps):
+            a, m, b = (lam0 + slope * (j + f) * h for f in (0.0, 0.5, 1.0))
+            k1v, k1a = v, acc(s, v, a)
+            k2v, k2a = v + h / 2 * k1a, acc(s + h / 2 * k1v, v + h / 2 * k1a, m)
+            k3v, k3a = v + h / 2 * k2a, acc(s + h / 2 * k2v, v + h / 2 * k2a, m)
+            k4v, k4a = v + h * k3a, acc(s + h * k3v, v + h * k3a, b)
+            s = s + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+            v = v + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+        out.append(s.copy())
+    return np.array(out)
+
+
+def held_lambda_rates(st: Setup, log: Log, h: float = 1e-6) -> np.ndarray:
+    """dλ_A/dt (ticks x d) on the plant under each tick's held torque, at the tick's start: a
+    forward difference of step h (s) along the plant's exact flow. Under the hold λ_A leaves
+    λ_A,ref at this rate, which the environment integrates (its mean over the tick is
+    λ_A,ref + rate dt / 2)."""
+    plant, d = st.plant, st.d
+    rows = []
+    for k in range(len(log["t"])):
+        x = State(log["q"][k], log["v"][k], log["s"][k], log["s_dot"][k])
+        tau = log["out_tau"][k]
+        dyn = plant.solve(x, tau, stabilize=False)
+        moved = State(_integrate(plant, x.q, h * x.v), x.v + h * dyn.q_ddot,
+                      x.y + h * x.y_dot, x.y_dot + h * dyn.s_ddot)
+        later = plant.solve(moved, tau, stabilize=False)
+        rows.append((plant_lambda(st, moved, later.F)[:d]
+                     - plant_lambda(st, x, dyn.F)[:d]) / h)
+    return np.array(rows)
+
+
+def _integrate(plant: CoupledPlant, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+    import pinocchio as pin
+
+    return np.asarray(pin.integrate(plant.model, q, dq))
+
+
+def late_force_ratio(e: np.ndarray, floor: float) -> np.ndarray:
+    """e[k] / e[k−1] for the ticks with |e[k−1]| > ``floor`` (the first component)."""
+    e = np.asarray(e, float).reshape(len(e), -1)[:, 0]
+    keep = np.abs(e[:-1]) > floor
+    return e[1:][keep] / e[:-1][keep]
+
+
+# --- reference profiles -----------------------------------------------------------------------
+
+
+def quintic(t: float, t0: float, duration: float, height: float
+            ) -> tuple[float, float, float]:
+    """A rest-to-rest quintic rise of ``height`` over [t0, t0 + duration]: value, rate,
+    acceleration."""
+    tau = min(max((t - t0) / duration, 0.0), 1.0)
+    inside = 0.0 < tau < 1.0
+    p = height * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    v = height * (30 * tau**2 - 60 * tau**3 + 30 * tau**4) / duration if inside else 0.0
+    a = height * (60 * tau - 180 * tau**2 + 120 * tau**3) / duration**2 if inside else 0.0
+    return p, v, a
+
+
+def pulse(t: float, height: float, rise: tuple[float, float], fall: tuple[float, float]
+          ) -> float:
+    """0 -> ``height`` by a quintic over ``rise`` (start, length), back to 0 over ``fall``."""
+    return quintic(t, *rise, height)[0] - quintic(t, *fall, height)[0]
+
+
+def line(t: float, start: np.ndarray, velocity: np.ndarray, stop: float
+         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """start + velocity min(t, stop): value, rate, acceleration (zero)."""
+    tt = min(t, stop)
+    return start + velocity * tt, velocity * (1.0 if t < stop else 0.0), np.zeros_like(start)
+
+
+def _v(x: float) -> np.ndarray:
+    return np.array([float(x)])
+
+
+# --- the scenarios ----------------------------------------------------------------------------
+
+
+@dataclass
+class Result:
+    """A scenario's log, its setup and the figures measured on it (``figures``) next to the
+    derived predictions (``predicted``); per-tick predictions in ``curves``."""
+
+    log: Log
+    setup: Setup
+    figures: dict[str, float]
+    predicted: dict[str, float]
+    curves: dict[str, np.ndarray]
+
+
+CRANK_RISE = (0.0, 2.0, 1.5)  # quintic start (s), length (s), height (rad)
+
+
+def crank_motion(module: GeneratedModule, task: Task, duration: float = 2.5,
+                 dt: float = 1e-3, theta_error: float = 0.05, psi_error: float = 0.03,
+                 gains: Gains = Gains(), checkpoint: float = 0.3) -> Result:
+    """1 (a): motion_control turns the crank along θ_des = quintic rise of 1.5 rad in 2 s then
+    hold, ψ_des = 0, λ_R,des = 0, from θ(0) = θ_des(0) + ``theta_error``, ψ(0) = ``psi_error``
+    at rest. Figures: e_D and e_K at ``checkpoint`` over their start, with the ZOH prediction
+    (with the quintic's remainder), the tracking error after 1 s and the force error λ_R."""
+    st = setup(module, task)
+    t0, T_rise, height = CRANK_RISE
+    s0 = np.array([quintic(0.0, t0, T_rise, height)[0] + theta_error, psi_error])
+    x0 = st.state_at(s0, CRANK_Q)
+    r = st.n_reactions
+
+    def refs(t: float) -> dict[str, np.ndarray]:
+        p, v, a = quintic(t, t0, T_rise, height)
+        return dict(s_D_des=_v(p), s_dot_D_des=_v(v), s_ddot_D_des=_v(a), s_K_des=_v(0.0),
+                    s_dot_K_des=_v(0.0), s_ddot_K_des=_v(0.0), lambda_R_des=np.zeros(r))
+
+    log = run(st, "motion_control", x0, refs, duration, dt, gains)
+    t = log["t"]
+    n = len(t)
+    des = np.array([quintic(tk, t0, T_rise, height) for tk in np.append(t, n * dt)])
+    e_D = des[:n, 0] - log["s"][:, 0]
+    e_K = -log["s"][:, 1]
+    pred_D = zoh_prediction(e_D[0], 0.0, gains.K_PD, gains.K_VD, dt, n,
+                            (des[:, 0], des[:, 1], des[:, 2]))
+    pred_K = zoh_prediction(e_K[0], 0.0, gains.K_P, gains.K_V, dt, n)
+    c = int(round(checkpoint / dt))
+    late = t >= min(1.0, t[-1])
+    figures = {"e_D_ratio": e_D[c] / e_D[0], "e_K_ratio": e_K[c] / e_K[0],
+               "e_D_late": float(np.abs(e_D[late]).max()),
+               "lambda_R_max": float(np.abs(log["lambda"][:, st.d:]).max()),
+               "not_converged": float(np.sum(log["converged"] != 1))}
+    predicted = {"e_D_ratio": pred_D[c] / pred_D[0], "e_K_ratio": pred_K[c] / pred_K[0]}
+    return Result(log, st, figures, predicted,
+                  {"theta_des": des[:n, 0], "e_D": e_D, "e_D_pred": pred_D, "e_K": e_K,
+                   "e_K_pred": pred_K})
+
+
+CRANK_PULSE = (0.3, (0.1, 0.2), (1.2, 0.2))  # N m, rise (start, length), fall (start, length)
+
+
+def crank_force(module: GeneratedModule, task: Task, duration: float = 2.0, dt: float = 1e-3,
+                gains: Gains = Gains(), sensor: str = "late") -> Result:
+    """1 (b): force_control drives the crank by λ_A,des(t) = a smooth 0 -> 0.3 N m pulse and
+    back (ψ_des = 0, λ_R,des = 0), from rest at θ = ψ = 0. Figures: the largest |θ − θ_own|
+    (θ_own: the crank's own dynamics I_c θ̈ + b_c θ̇ = λ_A,ref integrated under the logged
+    λ_A,ref) against the travel, and |λ_A − λ_A,ref| on the plant."""
+    st = setup(module, task)
+    x0 = st.state_at(np.zeros(2), CRANK_Q)
+    height, rise, fall = CRANK_PULSE
+    r = st.n_reactions
+
+    def refs(t: float) -> dict[str, np.ndarray]:
+        return dict(lambda_A_des=_v(pulse(t, height, rise, fall)), s_K_des=_v(0.0),
+                    s_dot_K_des=_v(0.0), s_ddot_K_des=_v(0.0), lambda_R_des=np.zeros(r))
+
+    log = run(st, "force_control", x0, refs, duration, dt, gains, sensor=sensor)
+    lam_ref = log["out_lambda_A_ref"][:, 0]
+    env = st.plant.env
+    assert isinstance(env, SpecEnvironment)
+    theta_own = own_dynamics(env, x0.y[:1], x0.y_dot[:1], lam_ref[:, None], dt)[:-1, 0]
+    rates = held_lambda_rates(st, log)
+    theta_drift = own_dynamics(env, x0.y[:1], x0.y_dot[:1], lam_ref[:, None], dt,
+                               rates)[:-1, 0]
+    theta = log["s"][:, 0]
+    travel = float(np.abs(theta - theta[0]).max())
+    figures = {"own_dynamics_error": float(np.abs(theta - theta_own).max()),
+               "own_dynamics_drift_error": float(np.abs(theta - theta_drift).max()),
+               "held_rate_max": float(np.abs(rates).max()),
+               "travel": travel,
+               "lambda_A_vs_ref": float(np.abs(log["lambda"][:, 0] - lam_ref).max()),
+               "s_ddot_D_vs_plant": float(np.abs(log["out_s_ddot_D"][:, 0]
+                                                 - log["s_ddot"][:, 0]).max()),
+               "not_converged": float(np.sum(log["converged"] != 1))}
+    return Result(log, st, figures, {}, {"theta_own": theta_own, "theta_drift": theta_drift,
+                                         "lambda_A_ref": lam_ref})
+
+
+PLATE_PATH = (np.array([0.6, 0.8, 0.0]) * 0.02, 2.5)  # velocity (m/s, m/s, rad/s), stop (s)
+
+
+def plate_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: float = 1e-3,
+                gains: Gains = Gains(), sensor: str = "late", press: float = 10.0,
+                start_press: float = 6.0, offset: np.ndarray | None = None,
+                off_model: OffModel | None = None, W: np.ndarray | None = None) -> Result:
+    """2: force_control presses the spring plate with λ_A,des = ``press`` (N) while sliding a
+    5 cm line at 2 cm/s in (x, y), φ_des = 0, λ_R,des = 0, from the plate at rest under the
+    lighter ``start_press`` (w0 = start_press / k_p, and the late sensor's first reading is
+    the plant's wrench holding it) and an s_K error ``offset`` (default 5 mm, −3 mm, 0.02
+    rad). Figures: the late-sensor force ratio e[k]/e[k−1] (e = λ_A,des − λ_A on the plant),
+    |e| after the first tick (same-tick sensor), e_K at 0.3 s with its ZOH prediction, the
+    plate's travel against its own dynamics."""
+    st = setup(module, task)
+    k_p = float(st.plant.env.params[2]) if isinstance(st.plant.env, SpecEnvironment) else 0.0
+    offset = np.array([0.005, -0.003, 0.02]) if offset is None else offset
+    s_K0 = PLATE_S0[1:]
+    x0 = st.state_at(np.concatenate([[start_press / k_p], s_K0 + offset]), PLATE_Q)
+    velocity, stop = PLATE_PATH
+    r = st.n_reactions
+
+    def refs(t: float) -> dict[str, np.ndarray]:
+        p, v, a = line(t, s_K0, velocity, stop)
+        return dict(s_K_des=p, s_dot_K_des=v, s_ddot_K_des=a, lambda_A_des=_v(press),
+                    lambda_R_des=np.zeros(r))
+
+    F_start = None
+    if sensor == "late":  # the robot held start_press before t = 0
+        _, out = fn_zero_force(st, "force_control", module["force_control"], x0, x0.y,
+                               np.zeros(6), dict(refs(0.0), lambda_A_des=_v(start_press),
+                                                 s_dot_K_des=np.zeros(3)),
+                               _gain_inputs(st, "force_control", gains))
+        F_start = st.plant.solve(x0, out["tau"], stabilize=False).F
+    log = run(st, "force_control", x0, refs, duration, dt, gains, sensor=sensor,
+              F_start=F_start, off_model=off_model, W=W)
+    return _press_result(st, log, dt, gains, press, start_press, s_K0, velocity, stop,
+                         d_index=0)
+
+
+def _press_result(st: Setup, log: Log, dt: float, gains: Gains, press: float,
+                  start_press: float, s_K0: np.ndarray, velocity: np.ndarray, stop: float,
+                  d_index: int, checkpoint: float = 0.3) -> Result:
+    t = log["t"]
+    n = len(t)
+    d = st.d
+    lam = log["lambda"][:, d_index]
+    e_F = press - lam
+    K_F = gains.K_FA if d else gains.K_FR
+    e_start = press - start_press
+    pred_F = late_force_prediction(np.array([e_start]), K_F, n)[:, 0]
+    ratios = late_force_ratio(np.concatenate([[e_start], e_F]), 1e-6 * abs(press))
+    des = np.array([line(tk, s_K0, velocity, stop)[0] for tk in t])
+    e_K = des - log["s"][:, d:]
+    c = min(int(round(checkpoint / dt)), n - 1)
+    j = int(np.argmax(np.abs(e_K[0])))
+    pred_K = zoh_prediction(e_K[0, j], velocity[j], gains.K_P, gains.K_V, dt, n)
+    figures = {"force_ratio_mean": float(np.mean(ratios[:10])) if ratios.size else np.nan,
+               "force_ratio_spread": float(np.ptp(ratios[:10])) if ratios.size else np.nan,
+               "ratio_ticks": float(min(ratios.size, 10)),
+               "e_F_first": float(e_F[0]), "e_F_after_1_tick": float(np.abs(e_F[1:]).max()
+                                                                     if n > 1 else 0.0),
+               "e_F_after_20_ticks": float(np.abs(e_F[20:]).max()) if n > 20 else 0.0,
+               "e_K_ratio": float(e_K[c, j] / e_K[0, j]),
+               "e_K_index": float(j),
+               "not_converged": float(np.sum(log["converged"] != 1))}
+    predicted = {"force_ratio": -K_F, "e_F_first": float(pred_F[0]),
+                 "e_K_ratio": float(pred_K[c] / pred_K[0])}
+    curves = {"e_F": e_F, "e_F_pred": pred_F, "e_K": e_K, "e_K_pred": pred_K, "s_K_des": des}
+    if d:
+        env = st.plant.env
+        assert isinstance(env, SpecEnvironment)
+        lam_ref = log["out_lambda_A_ref"][:, 0]
+        w_own = own_dynamics(env, log["s"][0, :d], log["s_dot"][0, :d], lam_ref[:, None],
+                             dt)[:-1, 0]
+        rates = held_lambda_rates(st, log)
+        w_drift = own_dynamics(env, log["s"][0, :d], log["s_dot"][0, :d], lam_ref[:, None],
+                               dt, rates)[:-1, 0]
+        w = log["s"][:, 0]
+        figures["own_dynamics_error"] = float(np.abs(w - w_own).max())
+        figures["own_dynamics_drift_error"] = float(np.abs(w - w_drift).max())
+        figures["held_rate_max"] = float(np.abs(rates).max())
+        figures["travel"] = float(np.abs(w - w[0]).max())
+        curves.update(w_own=w_own, w_drift=w_drift)
+    return Result(log, st, figures, predicted, curves)
+
+
+PLANE_PATH = (np.array([0.0, 0.02, 0.0]), 2.5)
+
+
+def plane_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: float = 1e-3,
+                gains: Gains = Gains(), sensor: str = "late", press: float = -10.0,
+                start_press: float = -6.0, offset: np.ndarray | None = None,
+                off_model: OffModel | None = None, W: np.ndarray | None = None) -> Result:
+    """3: force_control (d = 0) presses the rigid plane with λ_R,des = (``press``, 0, 0) (N,
+    N m; negative presses down) while sliding 5 cm along y at 2 cm/s, yaw_des = 0, from a
+    lighter ``start_press`` and an s_K error ``offset`` (default 5 mm, −3 mm, 0.02 rad).
+    Figures as ``plate_press`` (on λ_R[0]), without an environment to move."""
+    st = setup(module, task)
+    offset = np.array([0.005, -0.003, 0.02]) if offset is None else offset
+    s_K0 = PLANE_S0
+    x0 = st.state_at(s_K0 + offset, PLANE_Q)
+    velocity, stop = PLANE_PATH
+    r = st.n_reactions
+
+    def lambda_R(p: float) -> np.ndarray:
+        out = np.zeros(r)
+        out[0] = p
+        return out
+
+    def refs(t: float) -> dict[str, np.ndarray]:
+        p, v, a = line(t, s_K0, velocity, stop)
+        return dict(s_K_des=p, s_dot_K_des=v, s_ddot_K_des=a, lambda_R_des=lambda_R(press))
+
+    F_start = None
+    if sensor == "late":
+        _, out = fn_zero_force(st, "force_control", module["force_control"], x0, x0.y,
+                               np.zeros(6), dict(refs(0.0), lambda_R_des=lambda_R(start_press),
+                                                 s_dot_K_des=np.zeros(3)),
+                               _gain_inputs(st, "force_control", gains))
+        F_start = st.plant.solve(x0, out["tau"], stabilize=False).F
+    log = run(st, "force_control", x0, refs, duration, dt, gains, sensor=sensor,
+              F_start=F_start, off_model=off_model, W=W)
+    return _press_result(st, log, dt, gains, press, start_press, s_K0, velocity, stop,
+                         d_index=0)
+
+
+# --- paper 000 on the same states ---------------------------------------------------------------
+
+
+def decoupled_control_000(module_000: GeneratedModule, st: Setup, log: Log, k: int
+                          ) -> np.ndarray:
+    """Paper 000's decoupled_control (21) at tick k of a d = 0 run, given N = Y_R, T = T_K,
+    Φ_e = 0, b_e = 0, Ṫβ = Ṫṡ, A = B = 1, θ̇'_u = T_K a_K,ref, f_c_u = Y_R λ_R,ref and the same
+    τ_0: 003's (20) with (J B⁻¹)* = Jᵀ Λ_0 is then 000's (21)."""
+    s, s_dot = log["s_m"][k], log["s_dot_m"][k]
+    env = st.module["environment"](s=s, s_dot=s_dot, **st.params)
+    T_K, Y_R = env["T"][:, st.d:], env["Y"][:, st.d:]
+    q, v = log["q"][k], log["v"][k]
+    out = module_000["decoupled_control"](
+        q=q, q_dot=v, N=Y_R, T=T_K, T_dot_beta=env["T_dot_s_dot"], Phi_e=np.zeros((6, 6)),
+        b_e=np.zeros(6), A=np.eye(6), B=np.eye(6),
+        theta_dot_prime_u=T_K @ log["out_a_K_ref"][k], f_c_u=Y_R @ log["out_lambda_R_ref"][k],
+        tau_0=-5.0 * v)
+    return np.asarray(out["tau"])
+
+
+def equality_with_000(module_000: GeneratedModule, result: Result, ticks: int = 50
+                      ) -> np.ndarray:
+    """|τ_000 − τ_003| / max(|τ_000|, |τ_003|) at ``ticks`` ticks spread over the run."""
+    log = result.log
+    n = len(log["t"])
+    picks = np.linspace(0, n - 1, min(ticks, n)).astype(int)
+    return np.array([relative(decoupled_control_000(module_000, result.setup, log, k),
+                              log["out_tau"][k]) for k in picks])
+
+
+# --- off-model measurement components -----------------------------------------------------------
+
+
+def off_model_components(velocity: float = 0.01, force: float = 2.0, rate: float = 7.0
+                         ) -> OffModel:
+    """A twist W⁻¹ Y_R c (W-orthogonal to span T: Tᵀ W v = Tᵀ Y_R c = 0) and a wrench W T_K c'
+    (W⁻¹-orthogonal to span Y: Yᵀ W⁻¹ F = Yᵀ T_K c' = 0), of sizes ``velocity`` (m/s) and
+    ``force`` (N) varying as sin(rate t): the measured components the model has no place for
+    (a normal velocity into a rigid plane, a friction force along the slide). The filter
+    (17) drops them for the W it is given, so the law does not see them."""
+    def components(k: int, T: np.ndarray, Y: np.ndarray, W: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        d = Y.shape[1] - (6 - T.shape[1])
+        Y_R, T_K = Y[:, d:], T[:, d:]
+        phase = np.sin(rate * k * 1e-3 + 0.3)
+        v = np.linalg.solve(W, Y_R @ np.ones(Y_R.shape[1])) if Y_R.shape[1] else np.zeros(6)
+        F = W @ T_K @ np.ones(T_K.shape[1]) if T_K.shape[1] else np.zeros(6)
+        v = velocity * phase * v / max(np.linalg.norm(v), 1e-300)
+        F = force * phase * F / max(np.linalg.norm(F), 1e-300)
+        return v, F
+    return components
+
+
+def off_model_figures(clean: Result, noisy: Result) -> dict[str, float]:
+    """The residual outputs with the off-model components and the control's change: max
+    |Δτ| / |τ| and max |Δs| between the runs (both should be at rounding)."""
+    a, b = clean.log, noisy.log
+    return {"residual_v_max": float(b["residual_v"].max()),
+            "residual_F_max": float(b["residual_F"].max()),
+            "residual_v_clean": float(a["residual_v"].max()),
+            "residual_F_clean": float(a["residual_F"].max()),
+            "tau_change": max(relative(x, y) for x, y in zip(a["out_tau"], b["out_tau"],
+                                                             strict=True)),
+            "s_change": float(np.abs(a["s"] - b["s"]).max())}
+
+
+def w_independence(st: Setup, log: Log, law: str, metrics: list[np.ndarray],
+                   gains: Gains = Gains(), ticks: int = 20) -> float:
+    """max |τ(W) − τ(1)| / |τ(1)| over ``metrics`` at ``ticks`` logged ticks with the model
+    measurements v_m = J q̇ ∈ span T and F_m = the logged wrench ∈ span Y: W plays no role."""
+    mod, fn = st.module, st.module[law]
+    fixed = _gain_inputs(st, law, gains)
+    n = len(log["t"])
+    worst = 0.0
+    for k in np.linspace(0, n - 1, min(ticks, n)).astype(int):
+        q, v, s_m = log["q"][k], log["v"][k], log["s_m"][k]
+        taus = []
+        for W in [np.eye(6), *metrics]:
+            fm = mod["filter_measures"](s=s_m, v_m=log["v_m"][k], F_m=log["F_m"][k], W=W)
+            out = fn(q=q, q_dot=v, s=s_m, s_dot=fm["s_dot"], lambda_m=fm["lambda"],
+                     **st.params, **_logged_refs(log, k), **fixed, tau_0=-5.0 * v)
+            taus.append(out["tau"])
+        worst = max(worst, *(relative(tau, taus[0]) for tau in taus[1:]))
+    return worst
+
+
+def _logged_refs(log: Log, k: int) -> dict[str, np.ndarray]:
+    return {name[4:]: log[name][k] for name in log.rows if name.startswith("ref_")}
+
+
+__all__ = ["Gains", "Result", "Setup", "crank_force", "crank_motion", "decoupled_control_000",
+           "equality_with_000", "late_force_prediction", "off_model_components",
+           "off_model_figures", "own_dynamics", "plane_press", "plate_press", "run", "setup",
+           "w_independence", "zoh_prediction"]
