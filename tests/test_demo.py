@@ -15,7 +15,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PLOTS = {"panda_computed_torque.png", "ur5_computed_torque.png", "panda_rod_000.png",
-         "panda_push_004.png", "cole_001.png", "hand_001.png"}
+         "panda_push_004.png", "cole_001.png", "hand_001.png", "crank_003.png",
+         "plate_003.png", "plane_003.png"}
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)
 W = 10.0  # k_p = 100 = w^2, k_v = 20 = 2 w for every demo
 NUMBER = r"([-+0-9.e]+)"
@@ -132,3 +133,134 @@ def test_hand_keeps_its_friction_margin(demo):
     _, stdout = demo
     (margin,) = figures(stdout, "hand_pen:", r"friction margin min # N")
     assert margin >= 0.2 - 5e-4
+
+
+# --- paper 003 (De Luca-Manes): runtime/scenarios/dynamic_environment.py -----------------------
+
+K_F = 0.5  # Gains(): every 003 force gain
+
+
+def _zoh_quintic_ratio(steps: int, e0: float = -0.05) -> float:
+    """e_D(steps dt)/e_D(0) of the crank's motion_control: the ZOH PD (``_held_command``'s
+    matrix) from (e0, 0) forced by the Taylor remainders over each tick of the quintic
+    θ_des = 1.5 (10 x^3 - 15 x^4 + 6 x^5), x = t / 2 s, that the held feedforward misses."""
+    A = np.array([[1 - W**2 * DT**2 / 2, DT - 2 * W * DT**2 / 2], [-(W**2) * DT, 1 - 2 * W * DT]])
+
+    def quintic(t: float) -> tuple[float, float, float]:
+        x = t / 2.0
+        return (1.5 * (10 * x**3 - 15 * x**4 + 6 * x**5),
+                1.5 * (30 * x**2 - 60 * x**3 + 30 * x**4) / 2.0,
+                1.5 * (60 * x - 180 * x**2 + 120 * x**3) / 4.0)
+
+    e = np.array([e0, 0.0])
+    for k in range(steps):
+        (p, v, a), (p1, v1, _) = quintic(k * DT), quintic((k + 1) * DT)
+        e = A @ e + [p1 - p - DT * v - DT**2 / 2 * a, v1 - v - DT * a]
+    return float(e[0] / e0)
+
+
+def test_crank_003_motion_control_decays_as_the_sampled_pd(demo):
+    """motion_control on the crank: the printed predictions are the exact ZOH solutions of
+    ë + K_V ė + K_P e = 0 (e_D forced by the quintic's remainder over each tick, computed
+    here; e_K from rest), the continuous one is (1 + 3) e^-3 (0.6 % away: the hold is not
+    negligible at this precision), and the measured ratios at 0.3 s are within 5 % of the ZOH
+    predictions. 1e-5: the print's five decimals."""
+    _, stdout = demo
+    e_D, p_D, continuous, e_K, p_K, late = figures(
+        stdout, "ur5_crank (motion_control)",
+        r"e_D\(0.3 s\)/e_D\(0\) = # \(predicted #, ZOH; continuous #\); "
+        r"e_K\(0.3 s\)/e_K\(0\) = # \(predicted #\); \|e_D\| after 1 s # rad")
+    assert p_D == pytest.approx(_zoh_quintic_ratio(300), abs=1e-5)
+    assert p_K == pytest.approx(_held_command(300), abs=1e-5)
+    assert continuous == pytest.approx(4 * np.exp(-3.0), abs=1e-5)
+    assert abs(e_D - p_D) <= 0.05 * p_D and abs(e_K - p_K) <= 0.05 * p_K
+    assert late < 0.05 * 0.05  # tracking after 1 s: under 5 % of the 0.05 rad start
+    (not_converged,) = figures(stdout, "ur5_crank (motion_control)", r"not converged # ticks")
+    assert not_converged == 0
+
+
+def test_crank_003_force_control_leaves_the_crank_its_own_dynamics(demo):
+    """force_control on the crank: λ_A = λ_A,ref at every tick (21, exact algebra: 1e-9), and
+    θ against I_c θ̈ + b_c θ̇ = λ_A,ref held: the held torque lets λ_A drift at the printed
+    rate within each tick (mean (dt/2) rate), and the crank's l1 gain from force to angle over
+    2 s is at most 2 s / b_c, so |θ − θ_own| ≤ 1.1 (2 s / b_c)(dt / 2) rate (10 % for the
+    drift's curvature) and ≤ 5 % of the travel; with the drift added, under 1 % of that."""
+    _, stdout = demo
+    held, travel, drift, rate, lam = figures(
+        stdout, "ur5_crank (force_control)",
+        r"own dynamics\| # rad over # rad travelled \(lambda_A_ref held\), # rad with the "
+        r"hold's drift \(held rate max # N m/s\); \|lambda_A - lambda_A_ref\| # N m")
+    b_c = 0.2  # tasks/ur5_crank.toml
+    bound = 1.1 * 2.0 / b_c * DT / 2 * rate
+    assert travel > 1.0
+    assert held <= bound and held <= 0.05 * travel
+    assert drift <= 0.01 * bound
+    assert lam <= 1e-9
+
+
+@pytest.mark.parametrize("name, e_first", [("ur5_spring_plate", -2.0),
+                                           ("panda_rigid_plane", 2.0)])
+def test_003_force_errors_follow_the_derived_sampled_laws(demo, name, e_first):
+    """force_control pressing 10 N from a 6 N start: with the wrench one tick late
+    e[k] = −K_F e[k−1] (ratio −0.5; the law's algebra holds to ~1e-9 |λ| and the ratio is
+    taken while |e| ≥ 2e-3 N: 5e-6, plus the print's 5e-7), e(0) = −K_F (λ_des − λ_start)
+    (plate: λ_A = 10 − 6 N, e(0) = −2 N; plane: λ_R = −10 − (−6) N, e(0) = 2 N), after 20
+    ticks |e| = 2 (1/2)^20 N; with the same-tick wrench (1 + K_F) e = 0: |e| ≤ 1e-9 |λ| from
+    the first tick. e_K (the 0.02 rad turn, from rest) at 0.3 s within 5 % of the ZOH PD."""
+    _, stdout = demo
+    ratio, predicted, _, e0, e0_pred, after20, same, e_K, e_K_pred = figures(
+        stdout, f"{name} (force_control)",
+        r"e\[k\]/e\[k-1\] = # \(predicted #; spread # over \d+ ticks\); e\(0\) = # N "
+        r"\(predicted # N\); \|e\| after 20 ticks # N; same-tick \|e\| from the first tick "
+        r"# N \(predicted 0\); e_K\(0.3 s\)/e_K\(0\) = # \(predicted #\)")
+    assert predicted == -K_F
+    assert abs(ratio + K_F) <= 5e-6 + 5e-7
+    assert e0_pred == e_first and abs(e0 - e_first) <= 1e-6
+    assert after20 <= 2 * 0.5**20 * (1 + 1e-3) + 1e-8
+    assert same <= 1e-9 * 10.0
+    assert e_K_pred == pytest.approx(_held_command(300), abs=1e-5)
+    assert abs(e_K - e_K_pred) <= 0.05 * e_K_pred
+
+
+def test_003_the_plate_moves_by_its_own_dynamics(demo):
+    """The plate against m_p ẅ + b_p ẇ + k_p w = λ_A,ref held: off by at most ||h||_1 (dt/2)
+    (printed drift rate), h the plate's impulse response (10 % margin), and ≤ 5 % of the
+    travel; with the drift added, under 5 % of that bound."""
+    _, stdout = demo
+    held, travel, drift, rate = figures(
+        stdout, "ur5_spring_plate (own dynamics)",
+        r"own dynamics\| # m over # m travelled \(lambda_A_ref held\), # m with the hold's "
+        r"drift \(held rate max # N/s\)")
+    m, b, k = 2.0, 40.0, 2000.0  # tasks/ur5_spring_plate.toml
+    wn, zeta = np.sqrt(k / m), b / (2 * np.sqrt(k * m))
+    wd = wn * np.sqrt(1 - zeta**2)
+    t = np.linspace(0.0, 3.0, 300001)
+    h_l1 = np.trapezoid(np.abs(np.exp(-zeta * wn * t) * np.sin(wd * t) / (m * wd)), t)
+    bound = 1.1 * h_l1 * DT / 2 * rate
+    assert held <= bound and held <= 0.05 * travel
+    assert drift <= 0.05 * bound
+
+
+def test_003_off_model_measurements_do_not_reach_the_control(demo):
+    """A twist W-orthogonal to span T and a wrench W⁻¹-orthogonal to span Y added to the
+    measurements: the residual outputs show them (at rest at t = 0 the measured twist is all
+    off-model: residual_v = 1 exactly; residual_F between 0 and 1), without them the residuals
+    are rounding, and the torques and the motion do not change (rounding); τ is the same for
+    three metrics W on model measurements (W plays no role)."""
+    _, stdout = demo
+    rv, rv_clean, rF, rF_clean, dtau, ds, w_ind = figures(
+        stdout, "ur5_spring_plate (off-model measurements)",
+        r"residual_v max # \(clean #\), residual_F max # \(clean #\); \|dtau\|/\|tau\| #, "
+        r"\|ds\| #; W-independence #")
+    assert rv == pytest.approx(1.0, abs=5e-4)
+    assert 1e-3 < rF < 1.0
+    assert max(rv_clean, rF_clean) <= 1e-9
+    assert dtau <= 1e-9 and ds <= 1e-12 and w_ind <= 1e-9
+
+
+def test_003_the_rigid_plane_law_is_000s_decoupled_control(demo):
+    """d = 0: force_control's τ equals paper 000's decoupled_control of panda_plane on the same
+    states (N = Y_R, T = T_K, Φ_e = 0, A = B = 1, ...) to 1e-9 relative."""
+    _, stdout = demo
+    (worst,) = figures(stdout, "panda_rigid_plane (000)", r"/ \|tau\| max #")
+    assert worst <= 1e-9

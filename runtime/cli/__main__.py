@@ -136,7 +136,8 @@ def _environment_demos(root: Path, out: Path) -> None:
     f = force.figures
     print(f"ur5_crank (force_control): |theta - own dynamics| {f['own_dynamics_error']:.2e} rad "
           f"over {f['travel']:.3f} rad travelled (lambda_A_ref held), "
-          f"{f['own_dynamics_drift_error']:.2e} rad with the hold's drift; |lambda_A - "
+          f"{f['own_dynamics_drift_error']:.2e} rad with the hold's drift (held rate max "
+          f"{f['held_rate_max']:.3e} N m/s); |lambda_A - "
           f"lambda_A_ref| {f['lambda_A_vs_ref']:.1e} N m; |s_ddot_D - plant| "
           f"{f['s_ddot_D_vs_plant']:.1e} rad/s^2")
     print(f"ur5_crank -> {plot_crank_003(motion, force, out / 'crank_003.png')}")
@@ -148,7 +149,8 @@ def _environment_demos(root: Path, out: Path) -> None:
     f = late.figures
     print(f"ur5_spring_plate (own dynamics): |w - own dynamics| {f['own_dynamics_error']:.2e} m "
           f"over {f['travel']:.2e} m travelled (lambda_A_ref held), "
-          f"{f['own_dynamics_drift_error']:.2e} m with the hold's drift")
+          f"{f['own_dynamics_drift_error']:.2e} m with the hold's drift (held rate max "
+          f"{f['held_rate_max']:.3e} N/s)")
     clean = de.plate_press(*plate, duration=0.3, W=W_GENERAL)
     noisy = de.plate_press(*plate, duration=0.3, W=W_GENERAL,
                            off_model=de.off_model_components())
