@@ -264,3 +264,21 @@ def test_003_the_rigid_plane_law_is_000s_decoupled_control(demo):
     _, stdout = demo
     (worst,) = figures(stdout, "panda_rigid_plane (000)", r"/ \|tau\| max #")
     assert worst <= 1e-9
+
+
+def test_003_a_wrench_sampled_at_the_tick_leaves_the_drift(demo):
+    """The sensor read at the tick under the previous torque: λ_m[k] = λ[k−1] + δ_k (δ_k the
+    wrench's drift over the held tick), so e[k] = −K_F (e[k−1] − δ_k) and
+    |e[k]/e[k−1] + K_F| = K_F |δ_k| / |e[k−1]| ≤ K_F δ / L_{k−1} with the lower bound
+    L_0 = |e(0)| = K_F (10 − 6) N, L_k = K_F (L_{k−1} − δ) (δ: the printed largest drift;
+    5e-5 for the print's four decimals); after 20 ticks |e| ≤ K_F / (1 − K_F) δ (the
+    recursion's geometric series) plus what is left of the start, 2 (1/2)^20 N."""
+    _, stdout = demo
+    r1, r2, r3, drift, after20 = figures(
+        stdout, "ur5_spring_plate (sensor sampled",
+        r"e\[k\]/e\[k-1\] = #, #, # \(first ticks.*max # N; \|e\| after 20 ticks # N")
+    lower = K_F * (10.0 - 6.0)
+    for ratio in (r1, r2, r3):
+        assert abs(ratio + K_F) <= K_F * drift * (1 + 1e-3) / lower + 5e-5
+        lower = K_F * (lower - drift)
+    assert after20 <= K_F / (1 - K_F) * drift * (1 + 1e-3) + 2 * 0.5**20

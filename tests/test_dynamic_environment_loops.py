@@ -285,3 +285,21 @@ def test_off_model_measurements_are_filtered_out(pairs):
     moved = module["filter_measures"](s=a["s_m"][k], v_m=a["v_m"][k] + 0.01 * Y_R[:, 0],
                                       F_m=a["F_m"][k], W=W_GENERAL)["s_dot"]
     assert np.abs(moved - base).max() > 1e-5
+
+
+def test_a_wrench_sampled_at_the_tick_carries_the_ticks_drift(pairs):
+    """A sensor read at the tick's start, before the new torque acts, gives the wrench of the
+    previous torque at the new state: λ_m[k] = λ[k−1] + δ_k, δ_k the drift over the held tick.
+    The law then gives e[k] = −K_F (e[k−1] − δ_k) (to rounding), and δ_k = dt dλ/dt|held to
+    first order (within 5 % here): while the plate moves the error does not vanish but stays
+    at most K_F / (1 − K_F) max|δ| (the geometric series of the recursion)."""
+    module, task = pairs["ur5_spring_plate"]
+    res = de.plate_press(module, task, duration=0.04, sensor="sampled")
+    log = res.log
+    e = 10.0 - log["lambda"][:, 0]
+    delta = de.sampled_drift(log)
+    np.testing.assert_allclose(e[1:], -0.5 * (e[:-1] - delta), atol=1e-9)
+    rates = de.held_lambda_rates(res.setup, log)[:-1, 0]
+    np.testing.assert_allclose(delta, DT * rates, rtol=0.05, atol=0.05 * np.abs(delta).max())
+    assert np.abs(delta).max() > 1e-2  # N: a drift worth a sensor's attention
+    assert np.abs(e[20:]).max() <= 0.5 / (1 - 0.5) * np.abs(delta).max() + 2 * 0.5**20

@@ -151,6 +151,14 @@ def _environment_demos(root: Path, out: Path) -> None:
           f"over {f['travel']:.2e} m travelled (lambda_A_ref held), "
           f"{f['own_dynamics_drift_error']:.2e} m with the hold's drift (held rate max "
           f"{f['held_rate_max']:.3e} N/s)")
+    sampled = de.plate_press(*plate, duration=0.5, sensor="sampled")
+    e = 10.0 - sampled.log["lambda"][:, 0]
+    drift = np.abs(de.sampled_drift(sampled.log)).max()
+    print(f"ur5_spring_plate (sensor sampled at the tick, previous torque): e[k]/e[k-1] = "
+          f"{e[1] / e[0]:.4f}, {e[2] / e[1]:.4f}, {e[3] / e[2]:.4f} (first ticks; predicted "
+          f"-0.5 while |e| >> drift); drift over a tick max {drift:.3e} N; |e| after 20 ticks "
+          f"{np.abs(e[20:]).max():.3e} N (e[k] = -K_F (e[k-1] - drift): at most "
+          f"K_F/(1 - K_F) drift)")
     clean = de.plate_press(*plate, duration=0.3, W=W_GENERAL)
     noisy = de.plate_press(*plate, duration=0.3, W=W_GENERAL,
                            off_model=de.off_model_components())
@@ -160,7 +168,7 @@ def _environment_demos(root: Path, out: Path) -> None:
           f"(clean {o['residual_v_clean']:.1e}), residual_F max {o['residual_F_max']:.3f} (clean "
           f"{o['residual_F_clean']:.1e}); |dtau|/|tau| {o['tau_change']:.1e}, |ds| "
           f"{o['s_change']:.1e}; W-independence {w_ind:.1e}")
-    print(f"ur5_spring_plate -> {plot_plate_003(late, same, out / 'plate_003.png')}")
+    print(f"ur5_spring_plate -> {plot_plate_003(late, same, out / 'plate_003.png', sampled)}")
 
     plane = task_module("panda_rigid_plane")
     late = de.plane_press(*plane, duration=3.0)

@@ -10,7 +10,10 @@ Every 1 ms tick runs what a user would run, all generated:
 and the plant integrates with u held over the tick (zero-order hold, RK4, optional sub-steps).
 F_m is the wrench the robot exerts on the environment as a sensor gives it: ``sensor="late"``
 (default) is the plant's exact (unstabilised) wrench at the start of the previous tick, under
-the previous torque (one sample late); ``sensor="same"`` is the exact same-tick wrench, the
+the previous torque (one sample late); ``sensor="sampled"`` reads it at this tick's start,
+still under the previous torque (the sensor sampled just before the new torque acts: one
+sample late in the torque, with the tick's drift in it); ``sensor="same"`` is the exact
+same-tick wrench, the
 fixed point F = F_plant(x, u(F)) of the affine loop measurement → law → plant, solved exactly
 from e + 1 evaluations (7 for the 6 wrench entries).
 
@@ -144,8 +147,8 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
     ṡ_m, λ_m, F_m, the filter's residuals, the fit's converged / iterations; the law's
     outputs (tau, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, a_D_ref, lambda_A,
     e_D) and the references; and the plant state (q, v, y, y_dot)."""
-    if sensor not in ("late", "same"):
-        raise ValueError(f"sensor must be 'late' or 'same', got {sensor!r}")
+    if sensor not in ("late", "sampled", "same"):
+        raise ValueError(f"sensor must be 'late', 'sampled' or 'same', got {sensor!r}")
     mod, plant = st.module, st.plant
     W = np.eye(6) if W is None else np.asarray(W, float)
     fixed = _gain_inputs(st, law, gains)
@@ -154,6 +157,7 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
     log = Log()
     steps = int(round(duration / dt))
     F_prev = None if F_start is None else np.asarray(F_start, float)
+    tau_prev: np.ndarray | None = None
 
     for k in range(steps):
         t = k * dt
@@ -167,6 +171,8 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
         control = partial(_tick, st, fn, x, s_m, v_m + v_off, F_off, W, {**refs, **fixed})
         if sensor == "same":
             F_m = _same_tick_wrench(plant, x, control)
+        elif sensor == "sampled" and tau_prev is not None:
+            F_m = plant.solve(x, tau_prev, stabilize=False).F
         else:
             if F_prev is None:  # before t = 0: already at the desired forces
                 _, out0 = fn_zero_force(st, law, fn, x, s_m, v_m, refs, fixed)
@@ -184,7 +190,7 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
                 v_off=v_off, F_off=F_off,
                 **{f"out_{n}": np.asarray(v).copy() for n, v in out.items()},
                 **{f"ref_{n}": np.asarray(v).copy() for n, v in refs.items()})
-        F_prev = dyn.F
+        F_prev, tau_prev = dyn.F, tau
         s_prev = s_m
         h = dt / substeps
         for j in range(substeps):
@@ -319,6 +325,13 @@ def _integrate(plant: CoupledPlant, q: np.ndarray, dq: np.ndarray) -> np.ndarray
     import pinocchio as pin
 
     return np.asarray(pin.integrate(plant.model, q, dq))
+
+
+def sampled_drift(log: Log, index: int = 0) -> np.ndarray:
+    """δ_k = λ_m[k] − λ[k−1] (ticks − 1) of a run with ``sensor="sampled"``: how far the
+    wrench moved over tick k−1 under its held torque. With it the law gives
+    e[k] = −K_F (e[k−1] − δ_k), so a drift that persists leaves e ≈ K_F δ / (1 + K_F)."""
+    return log["lambda_m"][1:, index] - log["lambda"][:-1, index]
 
 
 def late_force_ratio(e: np.ndarray, floor: float) -> np.ndarray:
@@ -485,7 +498,7 @@ def plate_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
                     lambda_R_des=np.zeros(r))
 
     F_start = None
-    if sensor == "late":  # the robot held start_press before t = 0
+    if sensor != "same":  # the robot held start_press before t = 0
         _, out = fn_zero_force(st, "force_control", module["force_control"], x0, x0.y,
                                np.zeros(6), dict(refs(0.0), lambda_A_des=_v(start_press),
                                                  s_dot_K_des=np.zeros(3)),
@@ -572,7 +585,7 @@ def plane_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
         return dict(s_K_des=p, s_dot_K_des=v, s_ddot_K_des=a, lambda_R_des=lambda_R(press))
 
     F_start = None
-    if sensor == "late":
+    if sensor != "same":
         _, out = fn_zero_force(st, "force_control", module["force_control"], x0, x0.y,
                                np.zeros(6), dict(refs(0.0), lambda_R_des=lambda_R(start_press),
                                                  s_dot_K_des=np.zeros(3)),

@@ -201,10 +201,11 @@ def plot_crank_003(motion: Any, force: Any, path: str | Path) -> Path:
     ax.plot(t, log["ref_lambda_A_des"][:, 0], "k--", lw=1, label="λ_A,des")
     ax.plot(t, c["lambda_A_ref"], lw=1.5, label="λ_A,ref (25), late sensor")
     ax.plot(t, log["lambda"][:, 0], ":", lw=2, label="λ_A on the plant (tick start)")
+    ax.set_ylim(-0.02, 0.4)
     ax.set_xlabel("t [s]")
     ax.set_ylabel("active torque on the crank λ_A [N m]")
     ax.set_title(f"{_PAPER_003}: force_control drives the crank (K_FA = 0.5)", fontsize=10)
-    ax.legend(loc="upper right")
+    ax.legend(loc="upper right", ncol=2, fontsize=8)
     ax = axes[1, 1]
     theta = log["s"][:, 0]
     ax.plot(t, theta, lw=1.5, label="θ (plant)")
@@ -224,9 +225,14 @@ def plot_crank_003(motion: Any, force: Any, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
-def _force_error_panel(ax: Any, late: Any, same: Any, ticks: int, unit: str) -> None:
-    """|e_λ| per tick with the late and the same-tick sensor, and the late prediction."""
-    for label, res in (("late sensor", late), ("same-tick sensor", same)):
+def _force_error_panel(ax: Any, late: Any, same: Any, ticks: int, unit: str,
+                       sampled: Any = None) -> None:
+    """|e_λ| per tick with the late and the same-tick sensor (and the one sampled at the tick
+    under the previous torque), and the late prediction."""
+    runs = [("late sensor", late), ("same-tick sensor", same)]
+    if sampled is not None:
+        runs.append(("sampled at the tick, previous torque", sampled))
+    for label, res in runs:
         e = np.abs(res.curves["e_F"][:ticks]) + 1e-15
         ax.semilogy(np.arange(e.size), e, "o-", ms=3, lw=1, label=f"|e_λ| measured, {label}")
     pred = np.abs(late.curves["e_F_pred"][:ticks])
@@ -236,7 +242,7 @@ def _force_error_panel(ax: Any, late: Any, same: Any, ticks: int, unit: str) -> 
                label="predicted, same tick: (1 + K_F) e = 0 (rounding)")
     ax.set_xlabel("tick k (1 ms)")
     ax.set_ylabel(f"force error |λ_des − λ| [{unit}]")
-    ax.set_ylim(1e-16, 10)
+    ax.set_ylim(1e-16, 1e7)  # room above the data for the legend
     ax.legend(loc="upper right", fontsize=8)
 
 
@@ -250,7 +256,7 @@ def _first_ticks(ax: Any, t: np.ndarray, value: np.ndarray, desired: np.ndarray,
     inset.tick_params(labelsize=7)
 
 
-def plot_plate_003(late: Any, same: Any, path: str | Path) -> Path:
+def plot_plate_003(late: Any, same: Any, path: str | Path, sampled: Any = None) -> Path:
     """003 on the spring plate (``dynamic_environment.plate_press``): the pressing force
     against the desired, the force error per tick (late and same-tick sensor) with the
     derived decay, the path in x-y and the plate's travel against its own dynamics."""
@@ -268,7 +274,7 @@ def plot_plate_003(late: Any, same: Any, path: str | Path) -> Path:
     _first_ticks(ax, t, log["lambda"][:, 0], log["ref_lambda_A_des"][:, 0])
     ax.legend(loc="lower right")
     ax = axes[0, 1]
-    _force_error_panel(ax, late, same, 40, "N")
+    _force_error_panel(ax, late, same, 40, "N", sampled)
     ax.set_title(f"{_PAPER_003}: force_control, force error (start 6 N)", fontsize=10)
     ax = axes[1, 0]
     ax.plot(1e3 * c["s_K_des"][:, 0], 1e3 * c["s_K_des"][:, 1], "k--", lw=1,
