@@ -644,7 +644,8 @@ def build_motion_control(task: Task) -> Derived:
                                                       frame="columns of Y_R"))
     lambda_A, _ = env.TdYA_inverse_times(env.n_E + cs.mtimes(env.B_E, a_D))
     sig.output("lambda_A", lambda_A, Port("N per m of s_D, N m per rad", "λ_A", "(23), 003",
-                                          "the active force the commanded motion takes",
+                                          "the active force the commanded motion takes, "
+                                          "predicted by the model (not a measurement)",
                                           frame="columns of Y_A"))
     sig.output("e_D", e_D, _s_port("e_D", "(26), 003", "s_D_des - s_D", frame="s_D"))
     if k:

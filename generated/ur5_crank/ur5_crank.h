@@ -659,7 +659,7 @@ size_t ur5_crank_force_control_sizeof(int which);
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_K; symbol a_K,ref; (24), 003
  *   lambda_R_ref[4] commanded lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,ref; (24), 003
- *   lambda_A[1] the active force the commanded motion takes
+ *   lambda_A[1] the active force the commanded motion takes, predicted by the model (not a measurement)
  *       unit N per m of s_D, N m per rad; frame: columns of Y_A; symbol lambda_A; (23), 003
  *   e_D[1] s_D_des - s_D
  *       unit per coordinate: m for a length, rad for an angle; frame: s_D; symbol e_D; (26), 003

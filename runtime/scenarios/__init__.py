@@ -1,10 +1,12 @@
 """hybridgen.runtime.scenarios: closed loops of a task's generated controllers on the plants
 of ``hybridgen.runtime.simulation``, their plots and summaries; the only runtime code that
-imports ``hybridgen.derive`` (for the Task and the sympy surfaces).
+imports ``hybridgen.derive`` (for the Task and the sympy surfaces and environments).
 
 - ``tracking``: computed torque with ``inverse_dynamics``.
 - ``contact``: 000's rod (``rod_scenario``) and 004's push (``push_scenario``).
 - ``surfaces``: 001's examples (``cole_scenario``) and the hand (``hand_scenario``).
+- ``dynamic_environment``: 003's crank, spring plate and rigid plane; ``environments``: a
+  task's [environment] as the plant's numeric environment; ``planning``: 003's planner.
 - ``closed_loop``: ``hybridgen simulate``: any task with a control function, measured against
   the error decay the scheme predicts.
 - ``plots``: the figures.
