@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup codegen test lint demo bench clean
+.PHONY: setup codegen test lint demo bench fuzz clean
 
 setup: $(STAMP)
 
@@ -37,5 +37,10 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run.py
 
+# The full fuzz campaign over the generated C under ASan/UBSan (tests/fuzz.py): every function
+# of every task, 20000 rows per input class; the suite runs a bounded slice (tests/test_fuzz.py).
+fuzz: $(STAMP)
+	$(PY) tests/fuzz.py
+
 clean:
-	rm -rf $(VENV) generated.tmp demo examples/embed/build bench/build
+	rm -rf $(VENV) generated.tmp demo examples/embed/build bench/build build/fuzz

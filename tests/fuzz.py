@@ -1,0 +1,299 @@
+"""The fuzz campaign over the generated C (issue 13): every function of a task, compiled with
+AddressSanitizer and UndefinedBehaviorSanitizer (``-fno-sanitize-recover=all``: the first
+report aborts), called with valid, random, extreme and structured inputs.
+
+    python tests/fuzz.py [--samples N] [TASK ...]     # make fuzz: every task, 20000 per class
+
+A driver (C, written here from the manifest) reads the flat input rows of one function from a
+file, calls ``<task>_<fn>_eval`` on each and writes the status and the flat outputs; Python
+checks the contract on every row:
+
+- the process exits 0 with no sanitizer report (no out-of-bounds access, no UB);
+- status 0 or a positive (degraded) status: every output finite;
+- a negative status (refused): every output zero, except the ports the contract lists as kept
+  on a refusal (``REFUSAL_KEEPS``);
+- a status the contract does not define never appears.
+
+Input classes (per port, from the manifest's checks): ``valid`` (what the status tests accept:
+SPD for symmetric/spd/identity_plus_spd inputs, [0.5, 2] for positive ones, [-1, 1] else),
+``random`` (signed log-uniform magnitudes 1e-3..1e3), ``extreme`` (entries drawn from 0, -0,
++-1e-310 (subnormal), +-1e300, +-Inf, NaN, mixed into valid rows) and ``structured`` (matrices
+of rank one less than full, repeated or zero columns, SPD with one eigenvalue 1e-14, huge
+condition numbers; vectors scaled by 1e8).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+            "-fno-omit-frame-pointer")
+CLASSES = ("valid", "random", "extreme", "structured")
+REFUSAL_KEEPS: frozenset[str] = frozenset()
+"""Outputs a refused call keeps (none yet: the contract zeroes every output on a refusal)."""
+
+DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include "{task}.h"
+{functions}
+int main(int argc, char** argv) {{
+  FILE* fi = fopen(argv[2], "rb");
+  FILE* fo = fopen(argv[3], "wb");
+  long n = atol(argv[4]);
+  int which = atoi(argv[1]);
+  if (!fi || !fo) return 3;
+{dispatch}
+  return 5;
+}}
+"""
+FUNCTION = r"""
+static int fuzz_{index}(FILE* fi, FILE* fo, long n) {{
+  {fn}_in in;
+  {fn}_out out;
+  {fn}_workspace work;
+  long k;
+  for (k = 0; k < n; ++k) {{
+    double s;
+    if (fread(&in, sizeof in, 1, fi) != 1) return 4;
+    memset(&out, 0x7f, sizeof out);  /* a pattern no output equals: unwritten entries show */
+    s = {fn}_eval(&in, &out, &work);
+    fwrite(&s, sizeof s, 1, fo);
+    fwrite(&out, sizeof out, 1, fo);
+  }}
+  fclose(fi);
+  fclose(fo);
+  return 0;
+}}
+"""
+
+
+@dataclass(frozen=True)
+class PortInfo:
+    name: str
+    shape: tuple[int, ...]
+    checks: tuple[str, ...]
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def square(self) -> bool:
+        """A square matrix (a 1 x 1 one has the manifest shape (1,))."""
+        return (len(self.shape) == 2 and self.shape[0] == self.shape[1]) or (
+            self.size == 1 and self.definite)
+
+    @property
+    def n(self) -> int:
+        return int(round(np.sqrt(self.size)))
+
+    @property
+    def definite(self) -> bool:
+        return bool({"symmetric", "spd", "identity_plus_spd"} & set(self.checks))
+
+
+def ports(entries: list[dict]) -> list[PortInfo]:
+    return [PortInfo(e["name"], tuple(int(x) for x in e["shape"]), tuple(e["checks"]))
+            for e in entries]
+
+
+def _flat(port: PortInfo, value: np.ndarray) -> np.ndarray:
+    """Column-major flattening (the C structs' layout)."""
+    return np.asarray(value, float).reshape(port.shape).reshape(-1, order="F")
+
+
+def _spd(rng: np.random.Generator, n: int) -> np.ndarray:
+    A = rng.standard_normal((n, n))
+    return A @ A.T + n * np.eye(n)
+
+
+def _valid(port: PortInfo, rng: np.random.Generator) -> np.ndarray:
+    if port.definite and port.square:
+        return _spd(rng, port.n).reshape(port.shape)
+    if "positive" in port.checks:
+        return rng.uniform(0.5, 2.0, port.shape)
+    return rng.uniform(-1.0, 1.0, port.shape)
+
+
+def _random(port: PortInfo, rng: np.random.Generator) -> np.ndarray:
+    magnitude = 10.0 ** rng.uniform(-3, 3, port.shape)
+    value = rng.choice([-1.0, 1.0], port.shape) * magnitude
+    if port.definite and port.square and rng.random() < 0.5:
+        M = value.reshape(port.n, port.n)
+        value = (M @ M.T).reshape(port.shape)
+    return value
+
+
+EXTREMES = np.array([0.0, -0.0, 1e-310, -1e-310, 1e300, -1e300, np.inf, -np.inf, np.nan])
+
+
+def _extreme(port: PortInfo, rng: np.random.Generator) -> np.ndarray:
+    value = _valid(port, rng).reshape(-1)
+    hits = rng.random(value.size) < max(1.0 / value.size, 0.3)
+    value[hits] = rng.choice(EXTREMES, hits.sum())
+    return value.reshape(port.shape)
+
+
+def _structured(port: PortInfo, rng: np.random.Generator) -> np.ndarray:
+    value = _valid(port, rng)
+    if len(port.shape) == 2 and min(port.shape) > 1:
+        rows, cols = port.shape
+        kind = rng.integers(4)
+        if kind == 0:  # zero column
+            value[:, rng.integers(cols)] = 0.0
+        elif kind == 1:  # repeated column
+            j, k = rng.choice(cols, 2, replace=False)
+            value[:, k] = value[:, j]
+        elif kind == 2 and port.square:  # SPD with one eigenvalue 1e-14
+            Q, _ = np.linalg.qr(rng.standard_normal((rows, rows)))
+            eig = rng.uniform(0.5, 2.0, rows)
+            eig[0] = 1e-14
+            value = (Q * eig) @ Q.T
+        else:  # rank deficient by one
+            U, s, Vt = np.linalg.svd(value)
+            s[-1] = 0.0
+            value = (U[:, :len(s)] * s) @ Vt[:len(s)]
+    else:
+        value = value * (1e8 if rng.random() < 0.5 else 1e-8)
+    return value
+
+
+GENERATORS = {"valid": _valid, "random": _random, "extreme": _extreme,
+              "structured": _structured}
+
+
+def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int) -> np.ndarray:
+    """count flat input rows of class ``kind``: in every row one port (``random``,
+    ``extreme``, ``structured``) or every port (``valid``) is drawn from the class, the others
+    valid."""
+    rng = np.random.default_rng(seed)
+    rows = np.empty((count, sum(p.size for p in fn_ports)))
+    for r in range(count):
+        target = rng.integers(len(fn_ports))
+        parts = []
+        for i, port in enumerate(fn_ports):
+            draw = GENERATORS[kind] if (kind == "valid" or i == target) else _valid
+            parts.append(_flat(port, draw(port, rng)))
+        rows[r] = np.concatenate(parts)
+    return rows
+
+
+@dataclass
+class Result:
+    task: str
+    function: str
+    kind: str
+    calls: int
+    statuses: dict[int, int]
+    failures: list[str]
+
+
+def driver(task_dir: Path, build_dir: Path) -> Path:
+    """The sanitized driver of a task: argv = function index (manifest order), input file,
+    output file, row count; built once per source digest."""
+    import hashlib
+
+    task = task_dir.name
+    manifest = json.loads((task_dir / "manifest.json").read_text())
+    names = [spec["c_function"].removesuffix("_eval") for spec in manifest["functions"].values()]
+    source = DRIVER.format(
+        task=task, functions="".join(FUNCTION.format(index=i, fn=fn) for i, fn in enumerate(names)),
+        dispatch="".join(f"  if (which == {i}) return fuzz_{i}(fi, fo, n);\n"
+                         for i in range(len(names))))
+    digest = hashlib.sha256((source + (task_dir / f"{task}.c").read_text()
+                             + " ".join(SANITIZE)).encode()).hexdigest()[:16]
+    binary = build_dir / f"fuzz_{task}_{digest}"
+    if not binary.exists():
+        build_dir.mkdir(parents=True, exist_ok=True)
+        c_path = build_dir / f"fuzz_{task}.c"
+        c_path.write_text(source)
+        subprocess.run(["cc", "-std=c99", *SANITIZE, f"-I{task_dir}", str(c_path),
+                        str(task_dir / f"{task}.c"), "-o", str(binary), "-lm"], check=True)
+    return binary
+
+
+def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
+        seed: int = 0) -> Result:
+    """Fuzz one function of one generated task with ``count`` rows of class ``kind``."""
+    manifest = json.loads((task_dir / "manifest.json").read_text())
+    spec = manifest["functions"][fn]
+    codes = {int(c) for c in manifest["contract"]["status_codes"]}
+    fn_in, fn_out = ports(spec["inputs"]), ports(spec["outputs"])
+    rows = inputs(fn_in, kind, count, seed)
+    binary = driver(task_dir, build_dir)
+    which = list(manifest["functions"]).index(fn)
+    src = build_dir / f"{task_dir.name}_{fn}_{kind}.in"
+    dst = src.with_suffix(".out")
+    rows.tofile(src)
+    proc = subprocess.run([str(binary), str(which), str(src), str(dst), str(count)],
+                          capture_output=True, text=True, check=False)
+    failures = []
+    if proc.returncode != 0 or proc.stderr.strip():
+        failures.append(f"exit {proc.returncode}: {proc.stderr.strip()[:2000]}")
+        return Result(task_dir.name, fn, kind, count, {}, failures)
+    width = 1 + sum(p.size for p in fn_out)
+    data = np.fromfile(dst).reshape(count, width)
+    status, out = data[:, 0].astype(int), data[:, 1:]
+    offsets = np.cumsum([0] + [p.size for p in fn_out])
+    kept = np.zeros(out.shape[1], bool)
+    for p, a in zip(fn_out, offsets, strict=False):
+        kept[a:a + p.size] = p.name in REFUSAL_KEEPS
+    unknown = sorted(set(status) - codes)
+    if unknown:
+        failures.append(f"statuses outside the contract: {unknown}")
+    accepted = status >= 0
+    bad = accepted & ~np.isfinite(out).all(axis=1)
+    if bad.any():
+        failures.append(f"{bad.sum()} accepted calls with a non-finite output (first row "
+                        f"{int(np.flatnonzero(bad)[0])})")
+    refused = status < 0
+    not_zero = refused & (out[:, ~kept] != 0).any(axis=1)
+    if not_zero.any():
+        failures.append(f"{not_zero.sum()} refused calls with a nonzero output")
+    values, counts = np.unique(status, return_counts=True)
+    return Result(task_dir.name, fn, kind, count,
+                  {int(v): int(c) for v, c in zip(values, counts, strict=True)}, failures)
+
+
+def campaign(tasks: list[str], samples: int, build_dir: Path) -> list[Result]:
+    results = []
+    for task in tasks:
+        task_dir = ROOT / "generated" / task
+        manifest = json.loads((task_dir / "manifest.json").read_text())
+        for fn in manifest["functions"]:
+            for i, kind in enumerate(CLASSES):
+                results.append(run(task_dir, fn, kind, samples, build_dir, seed=i))
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("tasks", nargs="*", help="generated task names (default: all)")
+    parser.add_argument("--samples", type=int, default=20000, help="rows per function and "
+                        "input class")
+    parser.add_argument("--build", default=str(ROOT / "build" / "fuzz"))
+    args = parser.parse_args(argv)
+    tasks = args.tasks or sorted(p.parent.name
+                                 for p in (ROOT / "generated").glob("*/manifest.json"))
+    results = campaign(tasks, args.samples, Path(args.build))
+    calls = sum(r.calls for r in results)
+    failed = [r for r in results if r.failures]
+    for r in results:
+        line = f"{r.task}.{r.function} [{r.kind}] {r.calls} calls, statuses {r.statuses}"
+        print(line + ("" if not r.failures else "  FAILED: " + "; ".join(r.failures)))
+    print(f"{calls} calls over {len(tasks)} tasks, {len(failed)} failing function/class pairs")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

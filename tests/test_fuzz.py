@@ -1,0 +1,52 @@
+"""A bounded slice of the fuzz campaign (tests/fuzz.py; `make fuzz` runs every task with 20000
+rows per function and input class): one task per paper, every function, 400 rows of each
+class under ASan/UBSan, and the embedding loop under valgrind."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import fuzz
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SLICE = ("panda_rod", "panda_push", "ur5_sphere", "hand_pen", "ur5_crank")
+ROWS = 400
+
+
+@pytest.fixture(scope="module")
+def build_dir(tmp_path_factory):
+    return tmp_path_factory.mktemp("fuzz")
+
+
+@pytest.mark.parametrize("task", SLICE)
+def test_fuzzed_functions_keep_the_contract(task, build_dir):
+    """No sanitizer report, no accepted call with a non-finite output, every refused call's
+    outputs zero, no status outside the contract; and the campaign is not vacuous: the valid
+    class is accepted, and every other class reaches refusals."""
+    results = fuzz.campaign([task], ROWS, build_dir)
+    failures = [f"{r.function} [{r.kind}]: {f}" for r in results for f in r.failures]
+    assert not failures, "\n".join(failures)
+    for r in results:
+        if r.kind == "valid":
+            assert sum(c for s, c in r.statuses.items() if s >= 0) == r.calls, r
+        if r.kind == "extreme":
+            assert any(s < 0 for s in r.statuses), r
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_the_embedding_loop_is_clean_under_valgrind(tmp_path):
+    """examples/embed's dynamics loop (50 ticks at 1 kHz) with memcheck: no invalid access, no
+    uninitialised value used, nothing leaked."""
+    binary = tmp_path / "embed_panda"
+    gen = ROOT / "generated" / "panda"
+    subprocess.run(["cc", "-std=c99", "-O1", "-g", f"-I{gen}", "-DTASK=panda",
+                    "-DTASK_UPPER=PANDA", str(ROOT / "examples" / "embed" / "main.c"),
+                    str(gen / "panda.c"), "-o", str(binary), "-lm"], check=True)
+    proc = subprocess.run(["valgrind", "--error-exitcode=9", "--leak-check=full",
+                           "--errors-for-leak-kinds=all", str(binary), "50"],
+                          capture_output=True, text=True, check=False, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "ERROR SUMMARY: 0 errors" in proc.stderr
