@@ -81,6 +81,29 @@ def test_simulate_matches_the_predicted_decay(name, function, tmp_path, capsys):
         assert residual <= 1e-9, label
 
 
+@pytest.mark.parametrize("name, function", [("ur5_crank", "force_control"),
+                                            ("ur5_crank", "motion_control"),
+                                            ("ur5_spring_plate", "motion_control"),
+                                            ("panda_rigid_plane", "force_control")])
+def test_simulate_closes_paper_003s_laws(name, function, tmp_path, capsys):
+    """`hybridgen simulate` on an [environment] task: the robot placed at the domain's centre
+    plus 0.01 per controlled coordinate, the laws of 003 at 1 kHz with a one-tick-late wrench;
+    the position errors within 5 % of e0 of the exact ZOH response of e'' + K_V e' + K_P e = 0
+    (the issue's criterion; what is left is the environment's own motion under the held
+    torque within each tick), and (21)/(23) and s_ddot_K = a_K,ref on the plant to 1e-9."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(ROOT / "tasks" / f"{name}.toml"), "--out", str(out),
+                 "--duration", "0.4", "--dt", str(DT), "--generated",
+                 str(ROOT / "generated")]) == 0
+    assert f"{name} {function}" in capsys.readouterr().out
+    summary = json.loads((out / f"{name}_{function}.json").read_text())
+    for label, gap in summary["gap"].items():
+        record_error(name, f"simulate {function}: {label[:3]} gap", gap, 400)
+        assert gap < 0.05, label
+    for label, residual in summary["identities"].items():
+        assert residual <= 1e-9, label
+
+
 def test_simulate_refuses_a_task_without_a_scheme(tmp_path, capsys):
     path = tmp_path / "arm.toml"
     path.write_text('name = "arm"\ndescription = "x"\n[robot]\nexample_robot_data = "ur5"\n'

@@ -55,6 +55,8 @@ SCHEMES = {  # control function -> the title of its plot and summary
     "unknown_env_control": "004: control independent of the environment (13)",
     "cole_control": "001: constraint-surface control, Theorem 3",
     "hand_control": "001: multifinger hand control, Theorem 4",
+    "force_control": "003: force along the dynamic directions, law (20)",
+    "motion_control": "003: position along the dynamic directions, law (22)",
 }
 
 
@@ -335,9 +337,80 @@ def hand_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -
                             ("(48) motion", "(51) force"))
 
 
+def environment_loop(task: Task, module: GeneratedModule, dt: float, duration: float,
+                     law: str) -> Summary:
+    """003's law (20) or (22) on the coupled plant: hold the environment coordinates at the
+    domain's centre s_c from an offset of 0.01 per controlled coordinate (s_K; and s_D for
+    (22)), the forces at zero, the measured wrench one tick late; the position errors against
+    the exact ZOH response of e'' + K_V e' + K_P e = 0, and the closed-loop identities (21) /
+    (23) on the plant (its λ = Y⁺F against the law's references)."""
+    from . import dynamic_environment as de
+
+    assert task.environment is not None
+    spec = task.environment
+    st = de.setup(module, task)
+    d, k, r = st.d, st.k, st.n_reactions
+    s_c = np.array([(lo + hi) / 2 for lo, hi in spec.domain])
+    offset = np.zeros(spec.e)
+    offset[d:] = 0.01
+    if law == "motion_control":
+        offset[:d] = 0.01
+    robot = task.robot
+    try:
+        state0 = st.state_at(s_c + offset, reference_configuration(robot.model,
+                                                                    robot.frame_id))
+    except ValueError as exc:
+        raise NotSimulable(f"task '{task.name}': {exc}") from exc
+
+    def references(t: float) -> dict[str, np.ndarray]:
+        refs: dict[str, np.ndarray] = {}
+        if k:
+            refs.update(s_K_des=s_c[d:], s_dot_K_des=np.zeros(k), s_ddot_K_des=np.zeros(k))
+        if r:
+            refs["lambda_R_des"] = np.zeros(r)
+        if d and law == "force_control":
+            refs["lambda_A_des"] = np.zeros(d)
+        if d and law == "motion_control":
+            refs.update(s_D_des=s_c[:d], s_dot_D_des=np.zeros(d), s_ddot_D_des=np.zeros(d))
+        return refs
+
+    gains = de.Gains(K_P=K_P, K_V=K_V, K_PD=K_P, K_VD=K_V)
+    log = de.run(st, law, state0, references, duration, dt, gains)
+    t = log["t"]
+    steps = len(t)
+    summary = Summary(task.name, law, dt, duration,
+                      {"K_P": K_P, "K_V": K_V, "K_F": gains.K_FA}, t)
+    coords = [("e_K = s_K,des - s_K", slice(d, None))]
+    if law == "motion_control":
+        coords.insert(0, ("e_D = s_D,des - s_D", slice(0, d)))
+    for name, part in coords:
+        e = s_c[part] - log["s"].reshape(steps, -1)[:, part]
+        de0 = -log["s_dot"].reshape(steps, -1)[0, part]
+        summary.record(name, e, np.column_stack([
+            de.zoh_prediction(e[0, j], de0[j], K_P, K_V, dt, steps) for j in range(e.shape[1])]))
+    lam = log["lambda"].reshape(steps, -1)
+    s_ddot = log["s_ddot"].reshape(steps, -1)
+    if law == "force_control":
+        ref = np.hstack([log[f"out_{n}"].reshape(steps, -1) for n in
+                         ("lambda_A_ref", "lambda_R_ref") if f"out_{n}" in log.rows])
+        if ref.size:
+            summary.identities["(21) lambda = lambda_ref"] = np.abs(lam - ref).max(axis=1)
+    else:
+        summary.identities["(23) s_ddot_D = a_D,ref"] = np.abs(
+            s_ddot[:, :d] - log["out_a_D_ref"].reshape(steps, -1)).max(axis=1)
+    if k:
+        summary.identities["s_ddot_K = a_K,ref"] = np.abs(
+            s_ddot[:, d:] - log["out_a_K_ref"].reshape(steps, -1)).max(axis=1)
+    return summary
+
+
 LOOPS = {"inverse_dynamics": computed_torque_loop, "decoupled_control": decoupled_loop,
          "unknown_env_control": unknown_env_loop, "cole_control": surface_loop,
-         "hand_control": hand_loop}
+         "hand_control": hand_loop,
+         "force_control": lambda task, module, dt, duration: environment_loop(
+             task, module, dt, duration, "force_control"),
+         "motion_control": lambda task, module, dt, duration: environment_loop(
+             task, module, dt, duration, "motion_control")}
 
 
 def plot_summary(summary: Summary, path: str | Path) -> Path:
