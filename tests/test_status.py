@@ -429,6 +429,54 @@ def test_null_pointers_are_refused(task, fn_name):
     assert out.any()
 
 
+@pytest.mark.parametrize(("task", "fn_name"), _functions())
+def test_batch_writes_every_status(task, fn_name):
+    """``_eval_batch`` writes status[0..n) on every path with n > 0: NULL in, out or work ->
+    every element NULL_POINTER, the out rows zeroed where out is given, the batch's return
+    NULL_POINTER; n < 0 -> INVALID_INPUT with neither status nor out written; n = 0 -> OK,
+    nothing written, also with NULL pointers (the header's batch doc block)."""
+    fn = function(task, fn_name)
+    lib = library(task)
+    batch = getattr(lib, str(fn.spec["c_function"]) + "_batch")
+    batch.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 4
+    batch.restype = ctypes.c_int
+    n = 3
+    flat_in = np.zeros((n, sum(p.size for p in fn.inputs)))
+    for k, values in enumerate(valid_inputs(fn)[:n]):
+        for port in fn.inputs:
+            flat_in[k, port.offset : port.offset + port.size] = port.to_flat(values[port.name])
+    out = np.full((n, sum(p.size for p in fn.outputs)), FILL)
+    work = np.zeros(workspace_doubles(task, fn))
+    status = np.full(n, 99, dtype=np.intc)
+    null = CODE["NULL_POINTER"]
+    pointers = (flat_in.ctypes.data, out.ctypes.data, work.ctypes.data)
+    for missing in range(3):  # in, out, work NULL in turn
+        args = [None if i == missing else ptr for i, ptr in enumerate(pointers)]
+        out[:] = FILL
+        status[:] = 99
+        assert batch(n, *args, status.ctypes.data) == null
+        assert status.tolist() == [null] * n
+        assert not out.any() if missing != 1 else (out == FILL).all()
+        out[:] = FILL
+        assert batch(n, *args, None) == null  # no status array: still refused, out zeroed
+        assert not out.any() if missing != 1 else (out == FILL).all()
+    status[:] = 99
+    assert batch(n, None, None, None, status.ctypes.data) == null
+    assert status.tolist() == [null] * n
+    out[:] = FILL
+    status[:] = 99
+    for count in (-1, -(2**31)):
+        assert batch(count, *pointers, status.ctypes.data) == CODE["INVALID_INPUT"]
+        assert batch(count, None, None, None, None) == CODE["INVALID_INPUT"]
+    assert (status == 99).all() and (out == FILL).all()
+    assert batch(0, *pointers, status.ctypes.data) == CODE["OK"]
+    assert batch(0, None, None, None, status.ctypes.data) == CODE["OK"]
+    assert batch(0, None, None, None, None) == CODE["OK"]
+    assert (status == 99).all() and (out == FILL).all()
+    assert batch(n, *pointers, status.ctypes.data) in _accepted(fn)
+    assert set(status.tolist()) <= set(_accepted(fn)) and out.any()
+
+
 KERNEL = re.compile(r"^static int (casadi_f\d+)\([^)]*\) \{\n(.*?)^\}", re.S | re.M)
 
 

@@ -842,7 +842,14 @@ int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian
 int cartesian3_peg_dynamics_eval_batch(long n, const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (n < 0) return CARTESIAN3_PEG_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) cartesian3_peg_dynamics_zero(&out[k]);
+      if (status) status[k] = CARTESIAN3_PEG_STATUS_NULL_POINTER;
+    }
+    return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -886,7 +893,14 @@ int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_
 int cartesian3_peg_surface_eval_batch(long n, const cartesian3_peg_surface_in* in, cartesian3_peg_surface_out* out, cartesian3_peg_surface_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (n < 0) return CARTESIAN3_PEG_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) cartesian3_peg_surface_zero(&out[k]);
+      if (status) status[k] = CARTESIAN3_PEG_STATUS_NULL_POINTER;
+    }
+    return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_surface_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -930,7 +944,14 @@ int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordin
 int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (n < 0) return CARTESIAN3_PEG_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) cartesian3_peg_surface_coordinates_zero(&out[k]);
+      if (status) status[k] = CARTESIAN3_PEG_STATUS_NULL_POINTER;
+    }
+    return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_surface_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -977,7 +998,14 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
 int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (n < 0) return CARTESIAN3_PEG_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) cartesian3_peg_surface_dynamics_zero(&out[k]);
+      if (status) status[k] = CARTESIAN3_PEG_STATUS_NULL_POINTER;
+    }
+    return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_surface_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -1046,7 +1074,14 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
 int cartesian3_peg_cole_control_eval_batch(long n, const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  if (n < 0) return CARTESIAN3_PEG_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) cartesian3_peg_cole_control_zero(&out[k]);
+      if (status) status[k] = CARTESIAN3_PEG_STATUS_NULL_POINTER;
+    }
+    return CARTESIAN3_PEG_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_cole_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -891,7 +891,14 @@ int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_
 int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  if (n < 0) return DOUBLE_PENDULUM_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) double_pendulum_dynamics_zero(&out[k]);
+      if (status) status[k] = DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+    }
+    return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = double_pendulum_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -930,7 +937,14 @@ int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics
 int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  if (n < 0) return DOUBLE_PENDULUM_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) double_pendulum_inverse_dynamics_zero(&out[k]);
+      if (status) status[k] = DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+    }
+    return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = double_pendulum_inverse_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -970,7 +984,14 @@ int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_
 int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  if (n < 0) return DOUBLE_PENDULUM_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) double_pendulum_coriolis_zero(&out[k]);
+      if (status) status[k] = DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+    }
+    return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = double_pendulum_coriolis_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -1009,7 +1030,14 @@ int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, doubl
 int double_pendulum_regressor_eval_batch(long n, const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  if (n < 0) return DOUBLE_PENDULUM_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) double_pendulum_regressor_zero(&out[k]);
+      if (status) status[k] = DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+    }
+    return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = double_pendulum_regressor_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

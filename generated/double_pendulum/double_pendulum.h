@@ -15,9 +15,14 @@
  * the angular part of a 6D quantity. q is in Pinocchio's layout: a continuous joint takes two
  * entries (cos, sin); double_pendulum_q_from_angles() builds it from one angle per joint.
  *
- * Reentrancy: every function is reentrant. The generated code has no global or static
- * mutable state (only static const tables); all memory is the caller's: the in, out and
- * workspace structs. Concurrent calls need one workspace (and one out struct) each.
+ * Threads: the generated code has no global or static mutable state (only static const
+ * tables); all memory is the caller's: the in, out and workspace structs and a batch's
+ * status array. Every function is therefore reentrant, and may run in several threads at
+ * once, given distinct workspaces, out structs and status arrays. A workspace holds the
+ * intermediate values of the call in progress: it must never be shared between threads, nor
+ * between a call and a signal handler or interrupt that may preempt it. Use one workspace
+ * (and one out struct, one status array) per thread; an in struct may be read by several
+ * threads at once. One workspace may serve any number of calls made one after another.
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
@@ -166,8 +171,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work, int* status);
 /* sizeof of double_pendulum_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_dynamics_sizeof(int which);
@@ -207,8 +217,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work, int* status);
 /* sizeof of double_pendulum_inverse_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_inverse_dynamics_sizeof(int which);
@@ -252,8 +267,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work, int* status);
 /* sizeof of double_pendulum_coriolis_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_coriolis_sizeof(int which);
@@ -295,8 +315,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_regressor_eval_batch(long n, const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work, int* status);
 /* sizeof of double_pendulum_regressor_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t double_pendulum_regressor_sizeof(int which);

@@ -9530,7 +9530,14 @@ int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out
 int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return HAND_PEN_STATUS_NULL_POINTER;
+  if (n < 0) return HAND_PEN_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) hand_pen_dynamics_zero(&out[k]);
+      if (status) status[k] = HAND_PEN_STATUS_NULL_POINTER;
+    }
+    return HAND_PEN_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = hand_pen_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -9582,7 +9589,14 @@ int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, ha
 int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return HAND_PEN_STATUS_NULL_POINTER;
+  if (n < 0) return HAND_PEN_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) hand_pen_grasp_zero(&out[k]);
+      if (status) status[k] = HAND_PEN_STATUS_NULL_POINTER;
+    }
+    return HAND_PEN_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = hand_pen_grasp_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -9661,7 +9675,14 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
 int hand_pen_hand_control_eval_batch(long n, const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return HAND_PEN_STATUS_NULL_POINTER;
+  if (n < 0) return HAND_PEN_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) hand_pen_hand_control_zero(&out[k]);
+      if (status) status[k] = HAND_PEN_STATUS_NULL_POINTER;
+    }
+    return HAND_PEN_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = hand_pen_hand_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

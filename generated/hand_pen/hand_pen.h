@@ -15,9 +15,14 @@
  * the angular part of a 6D quantity. q is in Pinocchio's layout: a continuous joint takes two
  * entries (cos, sin); hand_pen_q_from_angles() builds it from one angle per joint.
  *
- * Reentrancy: every function is reentrant. The generated code has no global or static
- * mutable state (only static const tables); all memory is the caller's: the in, out and
- * workspace structs. Concurrent calls need one workspace (and one out struct) each.
+ * Threads: the generated code has no global or static mutable state (only static const
+ * tables); all memory is the caller's: the in, out and workspace structs and a batch's
+ * status array. Every function is therefore reentrant, and may run in several threads at
+ * once, given distinct workspaces, out structs and status arrays. A workspace holds the
+ * intermediate values of the call in progress: it must never be shared between threads, nor
+ * between a call and a signal handler or interrupt that may preempt it. Use one workspace
+ * (and one out struct, one status array) per thread; an in struct may be read by several
+ * threads at once. One workspace may serve any number of calls made one after another.
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
@@ -164,8 +169,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns HAND_PEN_STATUS_NULL_POINTER. */
 int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work, int* status);
 /* sizeof of hand_pen_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t hand_pen_dynamics_sizeof(int which);
@@ -235,8 +245,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns HAND_PEN_STATUS_NULL_POINTER. */
 int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work, int* status);
 /* sizeof of hand_pen_grasp_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t hand_pen_grasp_sizeof(int which);
@@ -374,8 +389,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns HAND_PEN_STATUS_NULL_POINTER. */
 int hand_pen_hand_control_eval_batch(long n, const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work, int* status);
 /* sizeof of hand_pen_hand_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t hand_pen_hand_control_sizeof(int which);

@@ -10093,7 +10093,14 @@ int jaco_plane_dynamics_eval(const jaco_plane_dynamics_in* in, jaco_plane_dynami
 int jaco_plane_dynamics_eval_batch(long n, const jaco_plane_dynamics_in* in, jaco_plane_dynamics_out* out, jaco_plane_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return JACO_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return JACO_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) jaco_plane_dynamics_zero(&out[k]);
+      if (status) status[k] = JACO_PLANE_STATUS_NULL_POINTER;
+    }
+    return JACO_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = jaco_plane_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -10132,7 +10139,14 @@ int jaco_plane_inverse_dynamics_eval(const jaco_plane_inverse_dynamics_in* in, j
 int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dynamics_in* in, jaco_plane_inverse_dynamics_out* out, jaco_plane_inverse_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return JACO_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return JACO_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) jaco_plane_inverse_dynamics_zero(&out[k]);
+      if (status) status[k] = JACO_PLANE_STATUS_NULL_POINTER;
+    }
+    return JACO_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = jaco_plane_inverse_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -10177,7 +10191,14 @@ int jaco_plane_contact_eval(const jaco_plane_contact_in* in, jaco_plane_contact_
 int jaco_plane_contact_eval_batch(long n, const jaco_plane_contact_in* in, jaco_plane_contact_out* out, jaco_plane_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return JACO_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return JACO_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) jaco_plane_contact_zero(&out[k]);
+      if (status) status[k] = JACO_PLANE_STATUS_NULL_POINTER;
+    }
+    return JACO_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = jaco_plane_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -10237,7 +10258,14 @@ int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in,
 int jaco_plane_decoupled_control_eval_batch(long n, const jaco_plane_decoupled_control_in* in, jaco_plane_decoupled_control_out* out, jaco_plane_decoupled_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return JACO_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return JACO_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) jaco_plane_decoupled_control_zero(&out[k]);
+      if (status) status[k] = JACO_PLANE_STATUS_NULL_POINTER;
+    }
+    return JACO_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = jaco_plane_decoupled_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

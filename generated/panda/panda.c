@@ -11056,7 +11056,14 @@ int panda_dynamics_eval(const panda_dynamics_in* in, panda_dynamics_out* out, pa
 int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamics_out* out, panda_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_STATUS_NULL_POINTER;
+    }
+    return PANDA_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11095,7 +11102,14 @@ int panda_inverse_dynamics_eval(const panda_inverse_dynamics_in* in, panda_inver
 int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* in, panda_inverse_dynamics_out* out, panda_inverse_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_inverse_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_STATUS_NULL_POINTER;
+    }
+    return PANDA_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_inverse_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11135,7 +11149,14 @@ int panda_coriolis_eval(const panda_coriolis_in* in, panda_coriolis_out* out, pa
 int panda_coriolis_eval_batch(long n, const panda_coriolis_in* in, panda_coriolis_out* out, panda_coriolis_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_coriolis_zero(&out[k]);
+      if (status) status[k] = PANDA_STATUS_NULL_POINTER;
+    }
+    return PANDA_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_coriolis_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11176,7 +11197,14 @@ int panda_euler_pose_eval(const panda_euler_pose_in* in, panda_euler_pose_out* o
 int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_euler_pose_out* out, panda_euler_pose_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_euler_pose_zero(&out[k]);
+      if (status) status[k] = PANDA_STATUS_NULL_POINTER;
+    }
+    return PANDA_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_euler_pose_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11215,7 +11243,14 @@ int panda_regressor_eval(const panda_regressor_in* in, panda_regressor_out* out,
 int panda_regressor_eval_batch(long n, const panda_regressor_in* in, panda_regressor_out* out, panda_regressor_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_regressor_zero(&out[k]);
+      if (status) status[k] = PANDA_STATUS_NULL_POINTER;
+    }
+    return PANDA_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_regressor_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -8680,7 +8680,14 @@ int panda_plane_dynamics_eval(const panda_plane_dynamics_in* in, panda_plane_dyn
 int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, panda_plane_dynamics_out* out, panda_plane_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_plane_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_plane_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8725,7 +8732,14 @@ int panda_plane_contact_eval(const panda_plane_contact_in* in, panda_plane_conta
 int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, panda_plane_contact_out* out, panda_plane_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_plane_contact_zero(&out[k]);
+      if (status) status[k] = PANDA_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_plane_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8785,7 +8799,14 @@ int panda_plane_decoupled_control_eval(const panda_plane_decoupled_control_in* i
 int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled_control_in* in, panda_plane_decoupled_control_out* out, panda_plane_decoupled_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_plane_decoupled_control_zero(&out[k]);
+      if (status) status[k] = PANDA_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_plane_decoupled_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8843,7 +8864,14 @@ int panda_plane_force_loop_eval(const panda_plane_force_loop_in* in, panda_plane
 int panda_plane_force_loop_eval_batch(long n, const panda_plane_force_loop_in* in, panda_plane_force_loop_out* out, panda_plane_force_loop_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_plane_force_loop_zero(&out[k]);
+      if (status) status[k] = PANDA_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_plane_force_loop_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -11383,7 +11383,14 @@ int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynami
 int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PUSH_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PUSH_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_push_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_PUSH_STATUS_NULL_POINTER;
+    }
+    return PANDA_PUSH_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_push_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11428,7 +11435,14 @@ int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_
 int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PUSH_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PUSH_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_push_contact_zero(&out[k]);
+      if (status) status[k] = PANDA_PUSH_STATUS_NULL_POINTER;
+    }
+    return PANDA_PUSH_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_push_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11486,7 +11500,14 @@ int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in*
 int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PUSH_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PUSH_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_push_unknown_env_control_zero(&out[k]);
+      if (status) status[k] = PANDA_PUSH_STATUS_NULL_POINTER;
+    }
+    return PANDA_PUSH_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_push_unknown_env_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11543,7 +11564,14 @@ int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in*
 int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PUSH_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PUSH_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_push_unknown_env_contact_zero(&out[k]);
+      if (status) status[k] = PANDA_PUSH_STATUS_NULL_POINTER;
+    }
+    return PANDA_PUSH_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_push_unknown_env_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11588,7 +11616,14 @@ int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_p
 int panda_push_special_basis_eval_batch(long n, const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_PUSH_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_PUSH_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_push_special_basis_zero(&out[k]);
+      if (status) status[k] = PANDA_PUSH_STATUS_NULL_POINTER;
+    }
+    return PANDA_PUSH_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_push_special_basis_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -11322,7 +11322,14 @@ int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, pan
 int panda_rigid_plane_dynamics_eval_batch(long n, const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rigid_plane_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rigid_plane_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11369,7 +11376,14 @@ int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* i
 int panda_rigid_plane_environment_eval_batch(long n, const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rigid_plane_environment_zero(&out[k]);
+      if (status) status[k] = PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rigid_plane_environment_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11423,7 +11437,14 @@ int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dyna
 int panda_rigid_plane_coupled_dynamics_eval_batch(long n, const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rigid_plane_coupled_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rigid_plane_coupled_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11473,7 +11494,14 @@ int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measur
 int panda_rigid_plane_filter_measures_eval_batch(long n, const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rigid_plane_filter_measures_zero(&out[k]);
+      if (status) status[k] = PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rigid_plane_filter_measures_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11528,7 +11556,14 @@ int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_envir
 int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rigid_plane_environment_coordinates_zero(&out[k]);
+      if (status) status[k] = PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rigid_plane_environment_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11589,7 +11624,14 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
 int panda_rigid_plane_force_control_eval_batch(long n, const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rigid_plane_force_control_zero(&out[k]);
+      if (status) status[k] = PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+    }
+    return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rigid_plane_force_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

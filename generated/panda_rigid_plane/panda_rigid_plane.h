@@ -15,9 +15,14 @@
  * the angular part of a 6D quantity. q is in Pinocchio's layout: a continuous joint takes two
  * entries (cos, sin); panda_rigid_plane_q_from_angles() builds it from one angle per joint.
  *
- * Reentrancy: every function is reentrant. The generated code has no global or static
- * mutable state (only static const tables); all memory is the caller's: the in, out and
- * workspace structs. Concurrent calls need one workspace (and one out struct) each.
+ * Threads: the generated code has no global or static mutable state (only static const
+ * tables); all memory is the caller's: the in, out and workspace structs and a batch's
+ * status array. Every function is therefore reentrant, and may run in several threads at
+ * once, given distinct workspaces, out structs and status arrays. A workspace holds the
+ * intermediate values of the call in progress: it must never be shared between threads, nor
+ * between a call and a signal handler or interrupt that may preempt it. Use one workspace
+ * (and one out struct, one status array) per thread; an in struct may be read by several
+ * threads at once. One workspace may serve any number of calls made one after another.
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
@@ -170,8 +175,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_dynamics_eval_batch(long n, const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_dynamics_sizeof(int which);
@@ -228,8 +238,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_environment_eval_batch(long n, const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_environment_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_environment_sizeof(int which);
@@ -306,8 +321,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_coupled_dynamics_eval_batch(long n, const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_coupled_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_coupled_dynamics_sizeof(int which);
@@ -371,8 +391,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_filter_measures_eval_batch(long n, const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_filter_measures_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_filter_measures_sizeof(int which);
@@ -443,8 +468,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_environment_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
@@ -550,8 +580,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_force_control_eval_batch(long n, const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_force_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_force_control_sizeof(int which);

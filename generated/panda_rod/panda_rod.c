@@ -19341,7 +19341,14 @@ int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_
 int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19386,7 +19393,14 @@ int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out
 int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_contact_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19448,7 +19462,14 @@ int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, pan
 int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_contact_dynamics_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_contact_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19508,7 +19529,14 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
 int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_decoupled_control_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_decoupled_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19566,7 +19594,14 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
 int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, panda_rod_force_loop_out* out, panda_rod_force_loop_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_force_loop_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_force_loop_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19617,7 +19652,14 @@ int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_pro
 int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in, panda_rod_projections_out* out, panda_rod_projections_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_projections_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_projections_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19659,7 +19701,14 @@ int panda_rod_projections_general_eval(const panda_rod_projections_general_in* i
 int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_projections_general_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_projections_general_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -19696,7 +19745,14 @@ int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_compl
 int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, panda_rod_complement_out* out, panda_rod_complement_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return PANDA_ROD_STATUS_NULL_POINTER;
+  if (n < 0) return PANDA_ROD_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) panda_rod_complement_zero(&out[k]);
+      if (status) status[k] = PANDA_ROD_STATUS_NULL_POINTER;
+    }
+    return PANDA_ROD_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = panda_rod_complement_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

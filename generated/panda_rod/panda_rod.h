@@ -15,9 +15,14 @@
  * the angular part of a 6D quantity. q is in Pinocchio's layout: a continuous joint takes two
  * entries (cos, sin); panda_rod_q_from_angles() builds it from one angle per joint.
  *
- * Reentrancy: every function is reentrant. The generated code has no global or static
- * mutable state (only static const tables); all memory is the caller's: the in, out and
- * workspace structs. Concurrent calls need one workspace (and one out struct) each.
+ * Threads: the generated code has no global or static mutable state (only static const
+ * tables); all memory is the caller's: the in, out and workspace structs and a batch's
+ * status array. Every function is therefore reentrant, and may run in several threads at
+ * once, given distinct workspaces, out structs and status arrays. A workspace holds the
+ * intermediate values of the call in progress: it must never be shared between threads, nor
+ * between a call and a signal handler or interrupt that may preempt it. Use one workspace
+ * (and one out struct, one status array) per thread; an in struct may be read by several
+ * threads at once. One workspace may serve any number of calls made one after another.
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
@@ -175,8 +180,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work, int* status);
 /* sizeof of panda_rod_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_dynamics_sizeof(int which);
@@ -232,8 +242,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work, int* status);
 /* sizeof of panda_rod_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_contact_sizeof(int which);
@@ -337,8 +352,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work, int* status);
 /* sizeof of panda_rod_contact_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_contact_dynamics_sizeof(int which);
@@ -444,8 +464,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work, int* status);
 /* sizeof of panda_rod_decoupled_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_decoupled_control_sizeof(int which);
@@ -536,8 +561,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force_loop_out* out, panda_rod_force_loop_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, panda_rod_force_loop_out* out, panda_rod_force_loop_workspace* work, int* status);
 /* sizeof of panda_rod_force_loop_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_force_loop_sizeof(int which);
@@ -616,8 +646,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_projections_out* out, panda_rod_projections_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in, panda_rod_projections_out* out, panda_rod_projections_workspace* work, int* status);
 /* sizeof of panda_rod_projections_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_projections_sizeof(int which);
@@ -677,8 +712,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_projections_general_eval(const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work, int* status);
 /* sizeof of panda_rod_projections_general_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_projections_general_sizeof(int which);
@@ -714,8 +754,13 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
 int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_complement_out* out, panda_rod_complement_workspace* work);
-/* Evaluate n stacked inputs; status[k] (if status != NULL) per input; returns the most
-   negative status, or where none is negative the largest (0: every input OK). */
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code; returns the most negative status, or where none is
+   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
+   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
+   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
+   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, panda_rod_complement_out* out, panda_rod_complement_workspace* work, int* status);
 /* sizeof of panda_rod_complement_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_complement_sizeof(int which);

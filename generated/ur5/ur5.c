@@ -6288,7 +6288,14 @@ int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dyna
 int ur5_dynamics_eval_batch(long n, const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_STATUS_NULL_POINTER;
+    }
+    return UR5_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -6327,7 +6334,14 @@ int ur5_inverse_dynamics_eval(const ur5_inverse_dynamics_in* in, ur5_inverse_dyn
 int ur5_inverse_dynamics_eval_batch(long n, const ur5_inverse_dynamics_in* in, ur5_inverse_dynamics_out* out, ur5_inverse_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_inverse_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_STATUS_NULL_POINTER;
+    }
+    return UR5_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_inverse_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -6367,7 +6381,14 @@ int ur5_coriolis_eval(const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_cori
 int ur5_coriolis_eval_batch(long n, const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_coriolis_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_coriolis_zero(&out[k]);
+      if (status) status[k] = UR5_STATUS_NULL_POINTER;
+    }
+    return UR5_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_coriolis_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -6408,7 +6429,14 @@ int ur5_euler_pose_eval(const ur5_euler_pose_in* in, ur5_euler_pose_out* out, ur
 int ur5_euler_pose_eval_batch(long n, const ur5_euler_pose_in* in, ur5_euler_pose_out* out, ur5_euler_pose_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_euler_pose_zero(&out[k]);
+      if (status) status[k] = UR5_STATUS_NULL_POINTER;
+    }
+    return UR5_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_euler_pose_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -6447,7 +6475,14 @@ int ur5_regressor_eval(const ur5_regressor_in* in, ur5_regressor_out* out, ur5_r
 int ur5_regressor_eval_batch(long n, const ur5_regressor_in* in, ur5_regressor_out* out, ur5_regressor_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_regressor_zero(&out[k]);
+      if (status) status[k] = UR5_STATUS_NULL_POINTER;
+    }
+    return UR5_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_regressor_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -6092,7 +6092,14 @@ int ur5_cone_groove_dynamics_eval(const ur5_cone_groove_dynamics_in* in, ur5_con
 int ur5_cone_groove_dynamics_eval_batch(long n, const ur5_cone_groove_dynamics_in* in, ur5_cone_groove_dynamics_out* out, ur5_cone_groove_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CONE_GROOVE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_cone_groove_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+    }
+    return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_cone_groove_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -6137,7 +6144,14 @@ int ur5_cone_groove_contact_eval(const ur5_cone_groove_contact_in* in, ur5_cone_
 int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in* in, ur5_cone_groove_contact_out* out, ur5_cone_groove_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CONE_GROOVE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_cone_groove_contact_zero(&out[k]);
+      if (status) status[k] = UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+    }
+    return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_cone_groove_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -6197,7 +6211,14 @@ int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_contr
 int ur5_cone_groove_decoupled_control_eval_batch(long n, const ur5_cone_groove_decoupled_control_in* in, ur5_cone_groove_decoupled_control_out* out, ur5_cone_groove_decoupled_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CONE_GROOVE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_cone_groove_decoupled_control_zero(&out[k]);
+      if (status) status[k] = UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+    }
+    return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_cone_groove_decoupled_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -11911,7 +11911,14 @@ int ur5_crank_dynamics_eval(const ur5_crank_dynamics_in* in, ur5_crank_dynamics_
 int ur5_crank_dynamics_eval_batch(long n, const ur5_crank_dynamics_in* in, ur5_crank_dynamics_out* out, ur5_crank_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11964,7 +11971,14 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
 int ur5_crank_environment_eval_batch(long n, const ur5_crank_environment_in* in, ur5_crank_environment_out* out, ur5_crank_environment_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_environment_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_environment_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -12024,7 +12038,14 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
 int ur5_crank_coupled_dynamics_eval_batch(long n, const ur5_crank_coupled_dynamics_in* in, ur5_crank_coupled_dynamics_out* out, ur5_crank_coupled_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_coupled_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_coupled_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -12074,7 +12095,14 @@ int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_c
 int ur5_crank_filter_measures_eval_batch(long n, const ur5_crank_filter_measures_in* in, ur5_crank_filter_measures_out* out, ur5_crank_filter_measures_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_filter_measures_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_filter_measures_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -12129,7 +12157,14 @@ int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinat
 int ur5_crank_environment_coordinates_eval_batch(long n, const ur5_crank_environment_coordinates_in* in, ur5_crank_environment_coordinates_out* out, ur5_crank_environment_coordinates_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_environment_coordinates_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_environment_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -12199,7 +12234,14 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
 int ur5_crank_force_control_eval_batch(long n, const ur5_crank_force_control_in* in, ur5_crank_force_control_out* out, ur5_crank_force_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_force_control_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_force_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -12275,7 +12317,14 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
 int ur5_crank_motion_control_eval_batch(long n, const ur5_crank_motion_control_in* in, ur5_crank_motion_control_out* out, ur5_crank_motion_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_CRANK_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_CRANK_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_crank_motion_control_zero(&out[k]);
+      if (status) status[k] = UR5_CRANK_STATUS_NULL_POINTER;
+    }
+    return UR5_CRANK_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_crank_motion_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -5691,7 +5691,14 @@ int ur5_edge_dynamics_eval(const ur5_edge_dynamics_in* in, ur5_edge_dynamics_out
 int ur5_edge_dynamics_eval_batch(long n, const ur5_edge_dynamics_in* in, ur5_edge_dynamics_out* out, ur5_edge_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_EDGE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_EDGE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_edge_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_EDGE_STATUS_NULL_POINTER;
+    }
+    return UR5_EDGE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_edge_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -5736,7 +5743,14 @@ int ur5_edge_contact_eval(const ur5_edge_contact_in* in, ur5_edge_contact_out* o
 int ur5_edge_contact_eval_batch(long n, const ur5_edge_contact_in* in, ur5_edge_contact_out* out, ur5_edge_contact_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_EDGE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_EDGE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_edge_contact_zero(&out[k]);
+      if (status) status[k] = UR5_EDGE_STATUS_NULL_POINTER;
+    }
+    return UR5_EDGE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_edge_contact_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -5796,7 +5810,14 @@ int ur5_edge_decoupled_control_eval(const ur5_edge_decoupled_control_in* in, ur5
 int ur5_edge_decoupled_control_eval_batch(long n, const ur5_edge_decoupled_control_in* in, ur5_edge_decoupled_control_out* out, ur5_edge_decoupled_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_EDGE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_EDGE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_edge_decoupled_control_zero(&out[k]);
+      if (status) status[k] = UR5_EDGE_STATUS_NULL_POINTER;
+    }
+    return UR5_EDGE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_edge_decoupled_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -8728,7 +8728,14 @@ int ur5_figure8_dynamics_eval(const ur5_figure8_dynamics_in* in, ur5_figure8_dyn
 int ur5_figure8_dynamics_eval_batch(long n, const ur5_figure8_dynamics_in* in, ur5_figure8_dynamics_out* out, ur5_figure8_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_FIGURE8_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_FIGURE8_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_figure8_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_FIGURE8_STATUS_NULL_POINTER;
+    }
+    return UR5_FIGURE8_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_figure8_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8772,7 +8779,14 @@ int ur5_figure8_surface_eval(const ur5_figure8_surface_in* in, ur5_figure8_surfa
 int ur5_figure8_surface_eval_batch(long n, const ur5_figure8_surface_in* in, ur5_figure8_surface_out* out, ur5_figure8_surface_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_FIGURE8_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_FIGURE8_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_figure8_surface_zero(&out[k]);
+      if (status) status[k] = UR5_FIGURE8_STATUS_NULL_POINTER;
+    }
+    return UR5_FIGURE8_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_figure8_surface_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8816,7 +8830,14 @@ int ur5_figure8_surface_coordinates_eval(const ur5_figure8_surface_coordinates_i
 int ur5_figure8_surface_coordinates_eval_batch(long n, const ur5_figure8_surface_coordinates_in* in, ur5_figure8_surface_coordinates_out* out, ur5_figure8_surface_coordinates_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_FIGURE8_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_FIGURE8_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_figure8_surface_coordinates_zero(&out[k]);
+      if (status) status[k] = UR5_FIGURE8_STATUS_NULL_POINTER;
+    }
+    return UR5_FIGURE8_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_figure8_surface_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8863,7 +8884,14 @@ int ur5_figure8_surface_dynamics_eval(const ur5_figure8_surface_dynamics_in* in,
 int ur5_figure8_surface_dynamics_eval_batch(long n, const ur5_figure8_surface_dynamics_in* in, ur5_figure8_surface_dynamics_out* out, ur5_figure8_surface_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_FIGURE8_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_FIGURE8_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_figure8_surface_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_FIGURE8_STATUS_NULL_POINTER;
+    }
+    return UR5_FIGURE8_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_figure8_surface_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8932,7 +8960,14 @@ int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_fig
 int ur5_figure8_cole_control_eval_batch(long n, const ur5_figure8_cole_control_in* in, ur5_figure8_cole_control_out* out, ur5_figure8_cole_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_FIGURE8_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_FIGURE8_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_figure8_cole_control_zero(&out[k]);
+      if (status) status[k] = UR5_FIGURE8_STATUS_NULL_POINTER;
+    }
+    return UR5_FIGURE8_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_figure8_cole_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -8715,7 +8715,14 @@ int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynami
 int ur5_sphere_dynamics_eval_batch(long n, const ur5_sphere_dynamics_in* in, ur5_sphere_dynamics_out* out, ur5_sphere_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8759,7 +8766,14 @@ int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_
 int ur5_sphere_surface_eval_batch(long n, const ur5_sphere_surface_in* in, ur5_sphere_surface_out* out, ur5_sphere_surface_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_surface_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_surface_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8803,7 +8817,14 @@ int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in*
 int ur5_sphere_surface_coordinates_eval_batch(long n, const ur5_sphere_surface_coordinates_in* in, ur5_sphere_surface_coordinates_out* out, ur5_sphere_surface_coordinates_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_surface_coordinates_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_surface_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8850,7 +8871,14 @@ int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, u
 int ur5_sphere_surface_dynamics_eval_batch(long n, const ur5_sphere_surface_dynamics_in* in, ur5_sphere_surface_dynamics_out* out, ur5_sphere_surface_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_surface_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_surface_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8919,7 +8947,14 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
 int ur5_sphere_cole_control_eval_batch(long n, const ur5_sphere_cole_control_in* in, ur5_sphere_cole_control_out* out, ur5_sphere_cole_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_cole_control_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_cole_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

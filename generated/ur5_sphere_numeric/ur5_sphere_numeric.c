@@ -8524,7 +8524,14 @@ int ur5_sphere_numeric_dynamics_eval(const ur5_sphere_numeric_dynamics_in* in, u
 int ur5_sphere_numeric_dynamics_eval_batch(long n, const ur5_sphere_numeric_dynamics_in* in, ur5_sphere_numeric_dynamics_out* out, ur5_sphere_numeric_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_NUMERIC_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_numeric_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_numeric_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8568,7 +8575,14 @@ int ur5_sphere_numeric_surface_eval(const ur5_sphere_numeric_surface_in* in, ur5
 int ur5_sphere_numeric_surface_eval_batch(long n, const ur5_sphere_numeric_surface_in* in, ur5_sphere_numeric_surface_out* out, ur5_sphere_numeric_surface_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_NUMERIC_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_numeric_surface_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_numeric_surface_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8615,7 +8629,14 @@ int ur5_sphere_numeric_surface_dynamics_eval(const ur5_sphere_numeric_surface_dy
 int ur5_sphere_numeric_surface_dynamics_eval_batch(long n, const ur5_sphere_numeric_surface_dynamics_in* in, ur5_sphere_numeric_surface_dynamics_out* out, ur5_sphere_numeric_surface_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_NUMERIC_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_numeric_surface_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_numeric_surface_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -8684,7 +8705,14 @@ int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_i
 int ur5_sphere_numeric_cole_control_eval_batch(long n, const ur5_sphere_numeric_cole_control_in* in, ur5_sphere_numeric_cole_control_out* out, ur5_sphere_numeric_cole_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPHERE_NUMERIC_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_sphere_numeric_cole_control_zero(&out[k]);
+      if (status) status[k] = UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+    }
+    return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_sphere_numeric_cole_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;

@@ -11096,7 +11096,14 @@ int ur5_spring_plate_dynamics_eval(const ur5_spring_plate_dynamics_in* in, ur5_s
 int ur5_spring_plate_dynamics_eval_batch(long n, const ur5_spring_plate_dynamics_in* in, ur5_spring_plate_dynamics_out* out, ur5_spring_plate_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11149,7 +11156,14 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
 int ur5_spring_plate_environment_eval_batch(long n, const ur5_spring_plate_environment_in* in, ur5_spring_plate_environment_out* out, ur5_spring_plate_environment_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_environment_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_environment_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11209,7 +11223,14 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
 int ur5_spring_plate_coupled_dynamics_eval_batch(long n, const ur5_spring_plate_coupled_dynamics_in* in, ur5_spring_plate_coupled_dynamics_out* out, ur5_spring_plate_coupled_dynamics_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_coupled_dynamics_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_coupled_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11259,7 +11280,14 @@ int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures
 int ur5_spring_plate_filter_measures_eval_batch(long n, const ur5_spring_plate_filter_measures_in* in, ur5_spring_plate_filter_measures_out* out, ur5_spring_plate_filter_measures_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_filter_measures_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_filter_measures_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11314,7 +11342,14 @@ int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environ
 int ur5_spring_plate_environment_coordinates_eval_batch(long n, const ur5_spring_plate_environment_coordinates_in* in, ur5_spring_plate_environment_coordinates_out* out, ur5_spring_plate_environment_coordinates_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_environment_coordinates_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_environment_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11384,7 +11419,14 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
 int ur5_spring_plate_force_control_eval_batch(long n, const ur5_spring_plate_force_control_in* in, ur5_spring_plate_force_control_out* out, ur5_spring_plate_force_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_force_control_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_force_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
@@ -11460,7 +11502,14 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
 int ur5_spring_plate_motion_control_eval_batch(long n, const ur5_spring_plate_motion_control_in* in, ur5_spring_plate_motion_control_out* out, ur5_spring_plate_motion_control_workspace* work, int* status) {
   long k;
   int s, worst = 0;
-  if (n > 0 && (!in || !out)) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  if (n < 0) return UR5_SPRING_PLATE_STATUS_INVALID_INPUT;  /* no count to write status for */
+  if (n > 0 && (!in || !out || !work)) {  /* every element refused, every status written */
+    for (k = 0; k < n; ++k) {
+      if (out) ur5_spring_plate_motion_control_zero(&out[k]);
+      if (status) status[k] = UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+    }
+    return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
+  }
   for (k = 0; k < n; ++k) {
     s = ur5_spring_plate_motion_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
