@@ -174,11 +174,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns CARTESIAN3_PEG_STATUS_NULL_POINTER. */
 int cartesian3_peg_dynamics_eval_batch(long n, const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work, int* status);
 /* sizeof of cartesian3_peg_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -230,11 +231,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_peg_surface_out* out, cartesian3_peg_surface_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns CARTESIAN3_PEG_STATUS_NULL_POINTER. */
 int cartesian3_peg_surface_eval_batch(long n, const cartesian3_peg_surface_in* in, cartesian3_peg_surface_out* out, cartesian3_peg_surface_workspace* work, int* status);
 /* sizeof of cartesian3_peg_surface_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -284,11 +286,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns CARTESIAN3_PEG_STATUS_NULL_POINTER. */
 int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work, int* status);
 /* sizeof of cartesian3_peg_surface_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -350,11 +353,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns CARTESIAN3_PEG_STATUS_NULL_POINTER. */
 int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work, int* status);
 /* sizeof of cartesian3_peg_surface_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -469,11 +473,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns CARTESIAN3_PEG_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   CARTESIAN3_PEG_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns CARTESIAN3_PEG_STATUS_NULL_POINTER. */
 int cartesian3_peg_cole_control_eval_batch(long n, const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work, int* status);
 /* sizeof of cartesian3_peg_cole_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

@@ -172,11 +172,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work, int* status);
 /* sizeof of double_pendulum_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -218,11 +219,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work, int* status);
 /* sizeof of double_pendulum_inverse_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -268,11 +270,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work, int* status);
 /* sizeof of double_pendulum_coriolis_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -316,11 +319,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns DOUBLE_PENDULUM_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   DOUBLE_PENDULUM_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns DOUBLE_PENDULUM_STATUS_NULL_POINTER. */
 int double_pendulum_regressor_eval_batch(long n, const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work, int* status);
 /* sizeof of double_pendulum_regressor_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

@@ -170,11 +170,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns HAND_PEN_STATUS_NULL_POINTER. */
 int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work, int* status);
 /* sizeof of hand_pen_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -246,11 +247,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns HAND_PEN_STATUS_NULL_POINTER. */
 int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work, int* status);
 /* sizeof of hand_pen_grasp_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -390,11 +392,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns HAND_PEN_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   HAND_PEN_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns HAND_PEN_STATUS_NULL_POINTER. */
 int hand_pen_hand_control_eval_batch(long n, const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work, int* status);
 /* sizeof of hand_pen_hand_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

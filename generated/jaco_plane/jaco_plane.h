@@ -173,11 +173,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int jaco_plane_dynamics_eval(const jaco_plane_dynamics_in* in, jaco_plane_dynamics_out* out, jaco_plane_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns JACO_PLANE_STATUS_NULL_POINTER. */
 int jaco_plane_dynamics_eval_batch(long n, const jaco_plane_dynamics_in* in, jaco_plane_dynamics_out* out, jaco_plane_dynamics_workspace* work, int* status);
 /* sizeof of jaco_plane_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -219,11 +220,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int jaco_plane_inverse_dynamics_eval(const jaco_plane_inverse_dynamics_in* in, jaco_plane_inverse_dynamics_out* out, jaco_plane_inverse_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns JACO_PLANE_STATUS_NULL_POINTER. */
 int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dynamics_in* in, jaco_plane_inverse_dynamics_out* out, jaco_plane_inverse_dynamics_workspace* work, int* status);
 /* sizeof of jaco_plane_inverse_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -281,11 +283,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int jaco_plane_contact_eval(const jaco_plane_contact_in* in, jaco_plane_contact_out* out, jaco_plane_contact_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns JACO_PLANE_STATUS_NULL_POINTER. */
 int jaco_plane_contact_eval_batch(long n, const jaco_plane_contact_in* in, jaco_plane_contact_out* out, jaco_plane_contact_workspace* work, int* status);
 /* sizeof of jaco_plane_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -393,11 +396,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in, jaco_plane_decoupled_control_out* out, jaco_plane_decoupled_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns JACO_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   JACO_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns JACO_PLANE_STATUS_NULL_POINTER. */
 int jaco_plane_decoupled_control_eval_batch(long n, const jaco_plane_decoupled_control_in* in, jaco_plane_decoupled_control_out* out, jaco_plane_decoupled_control_workspace* work, int* status);
 /* sizeof of jaco_plane_decoupled_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

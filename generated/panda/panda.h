@@ -174,11 +174,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_dynamics_eval(const panda_dynamics_in* in, panda_dynamics_out* out, panda_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_STATUS_NULL_POINTER. */
 int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamics_out* out, panda_dynamics_workspace* work, int* status);
 /* sizeof of panda_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -220,11 +221,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_inverse_dynamics_eval(const panda_inverse_dynamics_in* in, panda_inverse_dynamics_out* out, panda_inverse_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_STATUS_NULL_POINTER. */
 int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* in, panda_inverse_dynamics_out* out, panda_inverse_dynamics_workspace* work, int* status);
 /* sizeof of panda_inverse_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -270,11 +272,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_coriolis_eval(const panda_coriolis_in* in, panda_coriolis_out* out, panda_coriolis_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_STATUS_NULL_POINTER. */
 int panda_coriolis_eval_batch(long n, const panda_coriolis_in* in, panda_coriolis_out* out, panda_coriolis_workspace* work, int* status);
 /* sizeof of panda_coriolis_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -320,11 +323,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_euler_pose_eval(const panda_euler_pose_in* in, panda_euler_pose_out* out, panda_euler_pose_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_STATUS_NULL_POINTER. */
 int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_euler_pose_out* out, panda_euler_pose_workspace* work, int* status);
 /* sizeof of panda_euler_pose_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -368,11 +372,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_regressor_eval(const panda_regressor_in* in, panda_regressor_out* out, panda_regressor_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_STATUS_NULL_POINTER. */
 int panda_regressor_eval_batch(long n, const panda_regressor_in* in, panda_regressor_out* out, panda_regressor_workspace* work, int* status);
 /* sizeof of panda_regressor_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

@@ -175,11 +175,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_PUSH_STATUS_NULL_POINTER. */
 int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work, int* status);
 /* sizeof of panda_push_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -235,11 +236,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_PUSH_STATUS_NULL_POINTER. */
 int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work, int* status);
 /* sizeof of panda_push_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -332,11 +334,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_PUSH_STATUS_NULL_POINTER. */
 int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work, int* status);
 /* sizeof of panda_push_unknown_env_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -427,11 +430,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_PUSH_STATUS_NULL_POINTER. */
 int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work, int* status);
 /* sizeof of panda_push_unknown_env_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -489,11 +493,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_PUSH_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_PUSH_STATUS_NULL_POINTER. */
 int panda_push_special_basis_eval_batch(long n, const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work, int* status);
 /* sizeof of panda_push_special_basis_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

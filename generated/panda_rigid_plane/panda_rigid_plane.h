@@ -176,11 +176,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_dynamics_eval_batch(long n, const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -239,11 +240,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_environment_eval_batch(long n, const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_environment_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -322,11 +324,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_coupled_dynamics_eval_batch(long n, const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_coupled_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -392,11 +395,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_filter_measures_eval_batch(long n, const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_filter_measures_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -469,11 +473,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_environment_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -581,11 +586,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_RIGID_PLANE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_RIGID_PLANE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_RIGID_PLANE_STATUS_NULL_POINTER. */
 int panda_rigid_plane_force_control_eval_batch(long n, const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work, int* status);
 /* sizeof of panda_rigid_plane_force_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

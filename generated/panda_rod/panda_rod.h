@@ -181,11 +181,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work, int* status);
 /* sizeof of panda_rod_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -243,11 +244,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work, int* status);
 /* sizeof of panda_rod_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -353,11 +355,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work, int* status);
 /* sizeof of panda_rod_contact_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -465,11 +468,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work, int* status);
 /* sizeof of panda_rod_decoupled_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -562,11 +566,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force_loop_out* out, panda_rod_force_loop_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, panda_rod_force_loop_out* out, panda_rod_force_loop_workspace* work, int* status);
 /* sizeof of panda_rod_force_loop_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -647,11 +652,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_projections_out* out, panda_rod_projections_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in, panda_rod_projections_out* out, panda_rod_projections_workspace* work, int* status);
 /* sizeof of panda_rod_projections_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -713,11 +719,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_projections_general_eval(const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work, int* status);
 /* sizeof of panda_rod_projections_general_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -755,11 +762,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_complement_out* out, panda_rod_complement_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns PANDA_ROD_STATUS_NULL_POINTER. */
 int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, panda_rod_complement_out* out, panda_rod_complement_workspace* work, int* status);
 /* sizeof of panda_rod_complement_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

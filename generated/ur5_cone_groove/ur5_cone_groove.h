@@ -171,11 +171,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_cone_groove_dynamics_eval(const ur5_cone_groove_dynamics_in* in, ur5_cone_groove_dynamics_out* out, ur5_cone_groove_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CONE_GROOVE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CONE_GROOVE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CONE_GROOVE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CONE_GROOVE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CONE_GROOVE_STATUS_NULL_POINTER. */
 int ur5_cone_groove_dynamics_eval_batch(long n, const ur5_cone_groove_dynamics_in* in, ur5_cone_groove_dynamics_out* out, ur5_cone_groove_dynamics_workspace* work, int* status);
 /* sizeof of ur5_cone_groove_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -233,11 +234,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_cone_groove_contact_eval(const ur5_cone_groove_contact_in* in, ur5_cone_groove_contact_out* out, ur5_cone_groove_contact_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CONE_GROOVE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CONE_GROOVE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CONE_GROOVE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CONE_GROOVE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CONE_GROOVE_STATUS_NULL_POINTER. */
 int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in* in, ur5_cone_groove_contact_out* out, ur5_cone_groove_contact_workspace* work, int* status);
 /* sizeof of ur5_cone_groove_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -345,11 +347,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_control_in* in, ur5_cone_groove_decoupled_control_out* out, ur5_cone_groove_decoupled_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CONE_GROOVE_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CONE_GROOVE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CONE_GROOVE_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CONE_GROOVE_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CONE_GROOVE_STATUS_NULL_POINTER. */
 int ur5_cone_groove_decoupled_control_eval_batch(long n, const ur5_cone_groove_decoupled_control_in* in, ur5_cone_groove_decoupled_control_out* out, ur5_cone_groove_decoupled_control_workspace* work, int* status);
 /* sizeof of ur5_cone_groove_decoupled_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */

@@ -178,11 +178,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_dynamics_eval(const ur5_crank_dynamics_in* in, ur5_crank_dynamics_out* out, ur5_crank_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_dynamics_eval_batch(long n, const ur5_crank_dynamics_in* in, ur5_crank_dynamics_out* out, ur5_crank_dynamics_workspace* work, int* status);
 /* sizeof of ur5_crank_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -254,11 +255,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_environment_out* out, ur5_crank_environment_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_environment_eval_batch(long n, const ur5_crank_environment_in* in, ur5_crank_environment_out* out, ur5_crank_environment_workspace* work, int* status);
 /* sizeof of ur5_crank_environment_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -350,11 +352,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5_crank_coupled_dynamics_out* out, ur5_crank_coupled_dynamics_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_coupled_dynamics_eval_batch(long n, const ur5_crank_coupled_dynamics_in* in, ur5_crank_coupled_dynamics_out* out, ur5_crank_coupled_dynamics_workspace* work, int* status);
 /* sizeof of ur5_crank_coupled_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -420,11 +423,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_crank_filter_measures_out* out, ur5_crank_filter_measures_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_filter_measures_eval_batch(long n, const ur5_crank_filter_measures_in* in, ur5_crank_filter_measures_out* out, ur5_crank_filter_measures_workspace* work, int* status);
 /* sizeof of ur5_crank_filter_measures_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -497,11 +501,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinates_in* in, ur5_crank_environment_coordinates_out* out, ur5_crank_environment_coordinates_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_environment_coordinates_eval_batch(long n, const ur5_crank_environment_coordinates_in* in, ur5_crank_environment_coordinates_out* out, ur5_crank_environment_coordinates_workspace* work, int* status);
 /* sizeof of ur5_crank_environment_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -627,11 +632,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank_force_control_out* out, ur5_crank_force_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_force_control_eval_batch(long n, const ur5_crank_force_control_in* in, ur5_crank_force_control_out* out, ur5_crank_force_control_workspace* work, int* status);
 /* sizeof of ur5_crank_force_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
@@ -774,11 +780,12 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
    positive: degraded). */
 int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_crank_motion_control_out* out, ur5_crank_motion_control_workspace* work);
 /* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
-   status != NULL) is element k's code; returns the most negative status, or where none is
-   negative the largest (0: every input OK). n == 0: returns OK, writes nothing (any pointer
-   may be NULL). n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither
-   out nor status. n > 0 with in, out or work NULL: every element is refused, status[0..n)
-   = UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL),
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns UR5_CRANK_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   UR5_CRANK_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
    returns UR5_CRANK_STATUS_NULL_POINTER. */
 int ur5_crank_motion_control_eval_batch(long n, const ur5_crank_motion_control_in* in, ur5_crank_motion_control_out* out, ur5_crank_motion_control_workspace* work, int* status);
 /* sizeof of ur5_crank_motion_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
