@@ -139,8 +139,45 @@ def test_batch_errors(modules):
         fn.batch(q=np.zeros(7), q_dot=np.zeros(7))
     Q = np.zeros((5, 7))
     Q[3, 2] = np.nan
-    with pytest.raises(InputError, match=r"'q' is not finite at index \[3, 2\]"):
+    with pytest.raises(InputError, match=r"\(batch element 3\): status -2 \(NONFINITE_INPUT\): "
+                                         r"input 'q' is not finite at index \[2\]"):
         fn.batch(q=Q, q_dot=np.zeros((5, 7)))
+    assert fn.last_batch_status.tolist() == [0, 0, 0, -2, 0] and fn.last_status == -2
+    with pytest.raises(InputError, match=r"shape \('K', 7\)"):  # whatever raise_on_error says
+        fn.batch(q=np.zeros(7), q_dot=np.zeros(7), raise_on_error=False)
+
+
+def test_batch_reports_every_element(modules):
+    """Every element runs and has its code in last_batch_status; raise_on_error=False returns
+    the outputs (refused rows zero, the others as single calls give them), the default raises
+    for the first refused element, naming the input where one is at fault (a BatchInputError,
+    both an InputError and a StatusError) and the element otherwise; n = 0 is an empty batch."""
+    fn = modules["panda"]["inverse_dynamics"]
+    rng = np.random.default_rng(3)
+    Q, V, A = (rng.uniform(-1, 1, (4, 7)) for _ in range(3))
+    V[1, 4] = np.inf
+    V[2] = 1e200  # finite, but the q_dot^2 terms overflow: NONFINITE_OUTPUT
+    outs = fn.batch(q=Q, q_dot=V, q_ddot=A, raise_on_error=False)
+    assert fn.last_batch_status.tolist() == [0, -2, -3, 0] and fn.last_status == -3  # most negative
+    assert not outs["tau"][1:3].any()
+    for k in (0, 3):
+        assert np.array_equal(outs["tau"][k], fn(q=Q[k], q_dot=V[k], q_ddot=A[k])["tau"])
+    with pytest.raises(StatusError) as err:
+        fn.batch(q=Q, q_dot=V, q_ddot=A)
+    assert isinstance(err.value, InputError) and err.value.status == -2
+    assert str(err.value) == ("panda.inverse_dynamics (batch element 1): status -2 "
+                              "(NONFINITE_INPUT): input 'q_dot' is not finite at index [4]")
+    assert fn.last_batch_status.tolist() == [0, -2, -3, 0]
+    V[1, 4] = 0.0
+    with pytest.raises(StatusError) as err:
+        fn.batch(q=Q, q_dot=V, q_ddot=A)
+    assert not isinstance(err.value, InputError) and err.value.status == -3
+    assert str(err.value) == ("panda.inverse_dynamics (batch element 2): status -3 "
+                              "(NONFINITE_OUTPUT)")
+    assert fn.last_batch_status.tolist() == [0, 0, -3, 0]
+    empty = fn.batch(q=np.zeros((0, 7)), q_dot=np.zeros((0, 7)), q_ddot=np.zeros((0, 7)))
+    assert empty["tau"].shape == (0, 7)
+    assert fn.last_status == 0 and fn.last_batch_status.shape == (0,)
 
 
 def _raw_call(module, fn_name, values: np.ndarray):

@@ -34,7 +34,7 @@ import pytest
 
 from hybridgen.runtime import GeneratedFunction, GeneratedModule, InputError, StatusError, load
 from hybridgen.runtime.core.contract import STATUS_BY_LABEL
-from hybridgen.runtime.core.module import _fast_base
+from hybridgen.runtime.core.module import BatchInputError, _fast_base
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFESTS = {p.parent.name: json.loads(p.read_text())
@@ -142,6 +142,34 @@ def assert_refused(status: np.ndarray, out: np.ndarray, label: str) -> None:
     assert not out.any(), "a refused call must zero every output"
 
 
+def assert_batch_names(fn: GeneratedFunction, bad: list[dict[str, np.ndarray]], label: str,
+                       reason: str) -> None:
+    """``fn.batch`` on [an accepted sample] + ``bad`` (``reason``: a regex): by default it
+    raises for element 1 with the single call's naming (a BatchInputError: an InputError and a
+    StatusError carrying the element's code); with ``raise_on_error=False`` it returns, every
+    element's code in ``last_batch_status``, the refused rows zero, the accepted row as a
+    single call gives it."""
+    samples = [valid_inputs(fn, seed=1)[0]] + bad
+    stacked = {p.name: np.stack([np.asarray(v[p.name], dtype=float) for v in samples])
+               for p in fn.inputs}
+    code = CODE[label]
+    fn.last_batch_status = np.zeros(0, dtype=np.intc)
+    with pytest.raises(BatchInputError) as err:
+        fn.batch(**stacked)
+    assert isinstance(err.value, InputError) and isinstance(err.value, StatusError)
+    assert err.value.status == code == fn.last_status
+    assert re.search(rf"\(batch element 1\): status {code} \({label}\): {reason}",
+                     str(err.value)), str(err.value)
+    assert fn.last_batch_status[1:].tolist() == [code] * len(bad)
+    outs = fn.batch(**stacked, raise_on_error=False)
+    assert fn.last_status == code and fn.last_batch_status[1:].tolist() == [code] * len(bad)
+    assert fn.last_batch_status[0] in _accepted(fn)
+    single = fn(**samples[0])
+    for p in fn.outputs:
+        assert not outs[p.name][1:].any(), p.name
+        assert np.array_equal(outs[p.name][0], single[p.name]), p.name
+
+
 @pytest.mark.parametrize(("task", "fn_name"), _functions())
 def test_valid_inputs_are_accepted(task, fn_name):
     """The baseline of every test below: status OK on every sample, so each refusal is caused
@@ -171,6 +199,7 @@ def test_nonfinite_input_is_refused_and_named(task, fn_name, port):
     assert_refused(status, out, "NONFINITE_INPUT")
     with pytest.raises(InputError, match=f"input '{port}' is not finite"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "NONFINITE_INPUT", f"input '{port}' is not finite")
 
 
 @pytest.mark.parametrize(("task", "fn_name", "port"), _inputs("symmetric"))
@@ -193,6 +222,7 @@ def test_asymmetric_input_is_refused_and_named(task, fn_name, port):
     assert (status == CODE["OK"]).all()
     with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "INVALID_INPUT", f"input '{port}' must be symmetric")
 
 
 @pytest.mark.parametrize(("task", "fn_name", "port"), _inputs("positive"))
@@ -212,6 +242,7 @@ def test_nonpositive_input_is_refused_and_named(task, fn_name, port):
     assert_refused(status, out, "INVALID_INPUT")
     with pytest.raises(InputError, match=f"input '{port}' must be positive"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "INVALID_INPUT", f"input '{port}' must be positive")
 
 
 def _zero_column(port: str) -> Callable[[dict], dict]:
@@ -283,6 +314,7 @@ def test_not_positive_definite_input_is_refused_and_named(task, fn_name, port):
     assert_refused(status, out, "INVALID_INPUT")
     with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "INVALID_INPUT", f"input '{port}' must be symmetric")
 
 
 @pytest.mark.parametrize(("task", "fn_name"), _functions(_has_pivot))
@@ -570,6 +602,7 @@ def test_probe_spd_input_is_refused_and_named(probe_module, case):
         with pytest.raises(InputError, match=f"input 'K_P' {reason}"):
             call(**bad)
         assert fn.last_status == CODE["INVALID_INPUT"]
+    assert_batch_names(fn, [bad, bad], "INVALID_INPUT", f"input 'K_P' {reason}")
 
 
 def test_probe_spd_accepts_above_the_threshold_and_refuses_nan(probe_module):

@@ -21,7 +21,11 @@ reach its tolerance) return the outputs. The code is never hidden: after every c
     mod["fn"].last_batch_status    # (K,) int array: each element's code
 
 ``last_status`` is set on the compiled path too (it is a slot of its C type); both are also
-set before a negative status raises, so a failed batch shows every element's code.
+set before a negative status raises, so a failed batch shows every element's code. A batch
+evaluates every element, then raises for the first refused one, naming the element and (for
+NONFINITE_INPUT and INVALID_INPUT) the input, as a single call does; ``batch(...,
+raise_on_error=False)`` never raises for a status and leaves the codes to
+``last_batch_status`` (refused elements' outputs zero).
 ``fn.status_codes`` maps codes to labels.
 """
 
@@ -58,6 +62,15 @@ class StatusError(RuntimeError):
     def __init__(self, message: str, status: int):
         super().__init__(message)
         self.status = status
+
+
+class BatchInputError(InputError, StatusError):
+    """A batch element refused for an input (NONFINITE_INPUT, INVALID_INPUT): the message
+    names the input, the reason and the element; ``.status`` is the element's code. Both an
+    InputError (what a single call raises) and a StatusError (what a batch raises)."""
+
+    def __init__(self, message: str, status: int):
+        StatusError.__init__(self, message, status)
 
 
 @dataclass(frozen=True)
@@ -219,9 +232,10 @@ class GeneratedFunction:
         return f"<{self.task}.{self.name}({ins}) -> ({outs})>"
 
     def _coerce(self, port: PortLayout, value: object, batch: bool,
-                count: int | None = None) -> np.ndarray:
+                count: int | None = None, finite: bool = True) -> np.ndarray:
         """``value`` as a float64 array of the port's shape (with a leading K if ``batch``), or
-        an InputError naming the port, the expected shape and what arrived."""
+        an InputError naming the port, the expected shape and what arrived (also a non-finite
+        entry, unless ``finite`` is False)."""
         where = f"{self.task}.{self.name}: input '{port.name}'"
         array = np.asarray(value)
         expected = ("K",) + port.shape if batch else port.shape
@@ -236,12 +250,12 @@ class GeneratedFunction:
         if batch and count is not None and array.shape[0] != count:
             raise InputError(f"{where} has {array.shape[0]} rows, earlier inputs {count}")
         array = array.astype(DOUBLE, copy=False)
-        finite = np.isfinite(array)
-        if not finite.all():
-            raise InputError(f"{where} is not finite at index {np.argwhere(~finite)[0].tolist()}")
+        if finite and not (ok := np.isfinite(array)).all():
+            raise InputError(f"{where} is not finite at index {np.argwhere(~ok)[0].tolist()}")
         return array
 
-    def _check(self, given: Mapping[str, object], batch: bool) -> dict[str, np.ndarray]:
+    def _check(self, given: Mapping[str, object], batch: bool,
+               finite: bool = True) -> dict[str, np.ndarray]:
         """Every input validated (``_coerce``); missing or unexpected names are an error."""
         names = [p.name for p in self.inputs]
         missing = [n for n in names if n not in given]
@@ -252,7 +266,7 @@ class GeneratedFunction:
         arrays: dict[str, np.ndarray] = {}
         count = None
         for port in self.inputs:
-            arrays[port.name] = self._coerce(port, given[port.name], batch, count)
+            arrays[port.name] = self._coerce(port, given[port.name], batch, count, finite)
             count = arrays[port.name].shape[0] if batch else None
         return arrays
 
@@ -347,11 +361,21 @@ class GeneratedFunction:
                 L[i, j] = s / dj
         return None
 
-    def batch(self, **inputs: object) -> dict[str, np.ndarray]:
-        """Evaluate K stacked inputs (leading axis K); returns arrays of shape (K, *shape).
-        A negative element raises StatusError naming it; degraded elements return their
-        outputs, with each element's code in ``last_batch_status``."""
-        arrays = self._check(inputs, batch=True)
+    def batch(self, *, raise_on_error: bool = True,
+              **inputs: object) -> dict[str, np.ndarray]:
+        """Evaluate K stacked inputs (leading axis K) in one C loop; returns arrays of shape
+        (K, *shape). Every element is evaluated and its code kept in ``last_batch_status``
+        (``last_status``: the most negative, else the largest), also when one is refused.
+
+        ``raise_on_error=True`` (the default): the first refused (negative) element raises,
+        after the whole batch ran. The error names the element and, for NONFINITE_INPUT and
+        INVALID_INPUT, the input and the reason as a single call does: a ``BatchInputError``,
+        which is both an ``InputError`` and a ``StatusError`` (``.status``); any other code
+        raises ``StatusError``. ``raise_on_error=False``: nothing raises for a status; refused
+        elements' outputs are zero, degraded (positive) ones keep theirs, and the caller reads
+        ``last_batch_status``. Wrong names, shapes or dtypes raise ``InputError`` either way.
+        Non-finite entries are left to the C (NONFINITE_INPUT per element)."""
+        arrays = self._check(inputs, batch=True, finite=False)
         count = next(iter(arrays.values())).shape[0]
         flat_in = np.empty((count, self._n_in), dtype=DOUBLE)
         for port in self.inputs:
@@ -361,11 +385,29 @@ class GeneratedFunction:
         worst = self._batch(count, _ptr(flat_in), _ptr(flat_out), _ptr(self._work), _ptr(status))
         self.last_batch_status = status
         self.last_status = int(worst)
-        if worst < 0:
-            k = int(np.flatnonzero(status < 0)[0])
-            self._raise_status(int(status[k]), f" (batch element {k})")
+        if worst < 0 and raise_on_error:
+            self._raise_for_element(int(np.flatnonzero(status < 0)[0]), arrays)
         return {p.name: p.from_flat(flat_out[:, p.offset : p.offset + p.size])
                 for p in self.outputs}
+
+    def _raise_for_element(self, k: int, arrays: Mapping[str, np.ndarray]) -> None:
+        """The error of batch element ``k`` (refused): the single call's naming logic
+        (``_raise_for``) on that element's inputs, with the element and its code added."""
+        status = int(self.last_batch_status[k])
+        named: InputError | None = None
+        try:
+            self._raise_for(status, {name: array[k] for name, array in arrays.items()})
+        except InputError as err:
+            named = err
+        except StatusError:
+            pass  # no input at fault: the status alone
+        if named is None:
+            self._raise_status(status, f" (batch element {k})")
+        label = self.status_codes.get(status, "UNKNOWN")
+        where = f"{self.task}.{self.name}"
+        reason = str(named).removeprefix(f"{where}: ")  # "input 'q' is not finite at ..."
+        raise BatchInputError(f"{where} (batch element {k}): status {status} ({label}): "
+                              f"{reason}", status)
 
 
 class GeneratedModule:
