@@ -34,7 +34,7 @@ import pytest
 
 from hybridgen.runtime import GeneratedFunction, GeneratedModule, InputError, StatusError, load
 from hybridgen.runtime.core.contract import STATUS_BY_LABEL
-from hybridgen.runtime.core.module import _fast_base
+from hybridgen.runtime.core.module import BatchInputError, _fast_base
 
 ROOT = Path(__file__).resolve().parents[1]
 MANIFESTS = {p.parent.name: json.loads(p.read_text())
@@ -142,6 +142,34 @@ def assert_refused(status: np.ndarray, out: np.ndarray, label: str) -> None:
     assert not out.any(), "a refused call must zero every output"
 
 
+def assert_batch_names(fn: GeneratedFunction, bad: list[dict[str, np.ndarray]], label: str,
+                       reason: str) -> None:
+    """``fn.batch`` on [an accepted sample] + ``bad`` (``reason``: a regex): by default it
+    raises for element 1 with the single call's naming (a BatchInputError: an InputError and a
+    StatusError carrying the element's code); with ``raise_on_error=False`` it returns, every
+    element's code in ``last_batch_status``, the refused rows zero, the accepted row as a
+    single call gives it."""
+    samples = [valid_inputs(fn, seed=1)[0]] + bad
+    stacked = {p.name: np.stack([np.asarray(v[p.name], dtype=float) for v in samples])
+               for p in fn.inputs}
+    code = CODE[label]
+    fn.last_batch_status = np.zeros(0, dtype=np.intc)
+    with pytest.raises(BatchInputError) as err:
+        fn.batch(**stacked)
+    assert isinstance(err.value, InputError) and isinstance(err.value, StatusError)
+    assert err.value.status == code == fn.last_status
+    assert re.search(rf"\(batch element 1\): status {code} \({label}\): {reason}",
+                     str(err.value)), str(err.value)
+    assert fn.last_batch_status[1:].tolist() == [code] * len(bad)
+    outs = fn.batch(**stacked, raise_on_error=False)
+    assert fn.last_status == code and fn.last_batch_status[1:].tolist() == [code] * len(bad)
+    assert fn.last_batch_status[0] in _accepted(fn)
+    single = fn(**samples[0])
+    for p in fn.outputs:
+        assert not outs[p.name][1:].any(), p.name
+        assert np.array_equal(outs[p.name][0], single[p.name]), p.name
+
+
 @pytest.mark.parametrize(("task", "fn_name"), _functions())
 def test_valid_inputs_are_accepted(task, fn_name):
     """The baseline of every test below: status OK on every sample, so each refusal is caused
@@ -171,6 +199,7 @@ def test_nonfinite_input_is_refused_and_named(task, fn_name, port):
     assert_refused(status, out, "NONFINITE_INPUT")
     with pytest.raises(InputError, match=f"input '{port}' is not finite"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "NONFINITE_INPUT", f"input '{port}' is not finite")
 
 
 @pytest.mark.parametrize(("task", "fn_name", "port"), _inputs("symmetric"))
@@ -193,6 +222,7 @@ def test_asymmetric_input_is_refused_and_named(task, fn_name, port):
     assert (status == CODE["OK"]).all()
     with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "INVALID_INPUT", f"input '{port}' must be symmetric")
 
 
 @pytest.mark.parametrize(("task", "fn_name", "port"), _inputs("positive"))
@@ -212,6 +242,7 @@ def test_nonpositive_input_is_refused_and_named(task, fn_name, port):
     assert_refused(status, out, "INVALID_INPUT")
     with pytest.raises(InputError, match=f"input '{port}' must be positive"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "INVALID_INPUT", f"input '{port}' must be positive")
 
 
 def _zero_column(port: str) -> Callable[[dict], dict]:
@@ -283,6 +314,7 @@ def test_not_positive_definite_input_is_refused_and_named(task, fn_name, port):
     assert_refused(status, out, "INVALID_INPUT")
     with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
         fn(**samples[0])
+    assert_batch_names(fn, samples, "INVALID_INPUT", f"input '{port}' must be symmetric")
 
 
 @pytest.mark.parametrize(("task", "fn_name"), _functions(_has_pivot))
@@ -429,6 +461,54 @@ def test_null_pointers_are_refused(task, fn_name):
     assert out.any()
 
 
+@pytest.mark.parametrize(("task", "fn_name"), _functions())
+def test_batch_writes_every_status(task, fn_name):
+    """``_eval_batch`` writes status[0..n) on every path with n > 0: NULL in, out or work ->
+    every element NULL_POINTER, the out rows zeroed where out is given, the batch's return
+    NULL_POINTER; n < 0 -> INVALID_INPUT with neither status nor out written; n = 0 -> OK,
+    nothing written, also with NULL pointers (the header's batch doc block)."""
+    fn = function(task, fn_name)
+    lib = library(task)
+    batch = getattr(lib, str(fn.spec["c_function"]) + "_batch")
+    batch.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 4
+    batch.restype = ctypes.c_int
+    n = 3
+    flat_in = np.zeros((n, sum(p.size for p in fn.inputs)))
+    for k, values in enumerate(valid_inputs(fn)[:n]):
+        for port in fn.inputs:
+            flat_in[k, port.offset : port.offset + port.size] = port.to_flat(values[port.name])
+    out = np.full((n, sum(p.size for p in fn.outputs)), FILL)
+    work = np.zeros(workspace_doubles(task, fn))
+    status = np.full(n, 99, dtype=np.intc)
+    null = CODE["NULL_POINTER"]
+    pointers = (flat_in.ctypes.data, out.ctypes.data, work.ctypes.data)
+    for missing in range(3):  # in, out, work NULL in turn
+        args = [None if i == missing else ptr for i, ptr in enumerate(pointers)]
+        out[:] = FILL
+        status[:] = 99
+        assert batch(n, *args, status.ctypes.data) == null
+        assert status.tolist() == [null] * n
+        assert not out.any() if missing != 1 else (out == FILL).all()
+        out[:] = FILL
+        assert batch(n, *args, None) == null  # no status array: still refused, out zeroed
+        assert not out.any() if missing != 1 else (out == FILL).all()
+    status[:] = 99
+    assert batch(n, None, None, None, status.ctypes.data) == null
+    assert status.tolist() == [null] * n
+    out[:] = FILL
+    status[:] = 99
+    for count in (-1, -(2**31)):
+        assert batch(count, *pointers, status.ctypes.data) == CODE["INVALID_INPUT"]
+        assert batch(count, None, None, None, None) == CODE["INVALID_INPUT"]
+    assert (status == 99).all() and (out == FILL).all()
+    assert batch(0, *pointers, status.ctypes.data) == CODE["OK"]
+    assert batch(0, None, None, None, status.ctypes.data) == CODE["OK"]
+    assert batch(0, None, None, None, None) == CODE["OK"]
+    assert (status == 99).all() and (out == FILL).all()
+    assert batch(n, *pointers, status.ctypes.data) in _accepted(fn)
+    assert set(status.tolist()) <= set(_accepted(fn)) and out.any()
+
+
 KERNEL = re.compile(r"^static int (casadi_f\d+)\([^)]*\) \{\n(.*?)^\}", re.S | re.M)
 
 
@@ -522,6 +602,7 @@ def test_probe_spd_input_is_refused_and_named(probe_module, case):
         with pytest.raises(InputError, match=f"input 'K_P' {reason}"):
             call(**bad)
         assert fn.last_status == CODE["INVALID_INPUT"]
+    assert_batch_names(fn, [bad, bad], "INVALID_INPUT", f"input 'K_P' {reason}")
 
 
 def test_probe_spd_accepts_above_the_threshold_and_refuses_nan(probe_module):
