@@ -18,7 +18,13 @@ their ports; ``CodegenContext.add`` registers them; ``finalize`` writes into one
 
 - ``<name>_casadi.h``  CasADi's raw API (``<name>_<fn>(arg, res, iw, w, mem)``, sparsities);
 - ``manifest.json``    every port (shape, storage, unit, frame, symbol, equation, checks), the
-                       contract, the joints with their limits, stack use, tool versions.
+                       contract, the joints with their limits, stack use, tool versions, and
+                       the sha256 of the three C files ("files");
+- ``manifest.sha256``  the manifest's own sha256 (``runtime.core.integrity``; ``load`` checks
+                       both and refuses a mismatch).
+
+The folder is written into a temporary sibling and renamed into place once complete and
+checked, so a failed or killed generation leaves the previous one untouched.
 
 Header and typed C come from the jinja2 templates in derive/templates/. The caller owns every
 buffer, nothing is allocated; on an error status every output is zero.
@@ -26,8 +32,14 @@ buffer, nothing is allocated; on an error status every output is zero.
 
 from __future__ import annotations
 
+import ctypes
+import errno
 import importlib.metadata
 import json
+import os
+import secrets
+import shutil
+import sys
 import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -37,7 +49,7 @@ from typing import Any
 import casadi as cs
 import jinja2
 
-from hybridgen.runtime.core import contract
+from hybridgen.runtime.core import contract, integrity
 from hybridgen.runtime.core.contract import PIVOT_THRESHOLD, STATUSES, SYMMETRY_TOLERANCE
 
 from . import c_text, stack_usage
@@ -116,27 +128,50 @@ class CodegenContext:
     # --- writing ----------------------------------------------------------------------------
 
     def finalize(self, out_dir: str | Path) -> Path:
-        """Write ``<out_dir>/<name>.c``, ``.h``, ``_casadi.h`` and ``manifest.json``."""
+        """Write the task folder ``out_dir`` (``<name>.c``, ``.h``, ``_casadi.h``,
+        ``manifest.json`` with the C files' sha256 and ``manifest.sha256``, see
+        ``runtime.core.integrity``) as one step: everything is written into a temporary
+        sibling folder, checked (every file there, the manifest parses, the digests match) and
+        only then put in place of ``out_dir`` by a rename (an atomic exchange where the system
+        has one). A failure or a kill at any point before leaves the old folder as it was."""
         out = Path(out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        if out.is_symlink():
+            out = out.resolve()  # replace the folder the link names, keep the link
+        _check_replaceable(out)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = _fresh_sibling(out, "tmp")
+        try:
+            self._write_folder(tmp)
+            integrity.verified_manifest(tmp)
+            _fsync(tmp)
+            _replace_folder(tmp, out)
+        finally:
+            if tmp.exists():  # the failed new folder, or the old one after an exchange
+                shutil.rmtree(tmp)
+        return out
+
+    def _write_folder(self, out: Path) -> None:
+        """Write the four files into ``out`` (a fresh, empty folder)."""
         casadi_c, casadi_h = self._casadi_sources()
         entry_points = [reg.fn.name() for reg in self.functions]
         casadi_c = c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points))
         context = self._context()
         c_code = self._comment_banner() + casadi_c + "\n" + self._render("task_typed.c.j2",
                                                                           context)
-        (out / f"{self.name}.c").write_text(c_code)
-        (out / f"{self.name}_casadi.h").write_text(
-            self._render("task_casadi.h.j2", {**context, "casadi_header": casadi_h}))
+        _write_synced(out / f"{self.name}.c", c_code)
+        _write_synced(out / f"{self.name}_casadi.h",
+                      self._render("task_casadi.h.j2", {**context, "casadi_header": casadi_h}))
         (out / f"{self.name}.h").write_text(self._render("task.h.j2", context))
         stack = stack_usage.measure(out / f"{self.name}.c", out,
                                     {reg.fn.name(): f"{reg.fn.name()}_eval"
                                      for reg in self.functions})
         context = self._context(stack)
-        (out / f"{self.name}.h").write_text(self._render("task.h.j2", context))
-        manifest = json.dumps(self.manifest(stack), indent=2, ensure_ascii=False)
-        (out / "manifest.json").write_text(manifest + "\n")
-        return out
+        _write_synced(out / f"{self.name}.h", self._render("task.h.j2", context))
+        manifest = self.manifest(stack, integrity.files_entry(self.name, out))
+        text = json.dumps(manifest, indent=2, ensure_ascii=False) + "\n"
+        _write_synced(out / integrity.MANIFEST, text)
+        _write_synced(out / integrity.MANIFEST_DIGEST,
+                      integrity.digest_line(text.encode("utf-8")))
 
     def _render(self, template: str, context: Mapping[str, Any]) -> str:
         return TEMPLATES.get_template(template).render(**context)
@@ -252,7 +287,10 @@ class CodegenContext:
             for name, sp, port in self._ports(reg, inputs)
         ]
 
-    def manifest(self, stack: stack_usage.StackUsage | None = None) -> dict[str, object]:
+    def manifest(self, stack: stack_usage.StackUsage | None = None,
+                 files: Mapping[str, Mapping[str, str]] | None = None) -> dict[str, object]:
+        """The manifest; ``files`` is its "files" entry with the sha256 of each C file
+        (``integrity.files_entry``), names only where not given."""
         functions: dict[str, object] = {}
         for reg in self.functions:
             fn = reg.fn
@@ -272,8 +310,9 @@ class CodegenContext:
             **self.manifest_header,
             "tools": tool_versions(),
             "contract": contract.manifest_entry(),
-            "files": {"header": f"{self.name}.h", "source": f"{self.name}.c",
-                      "casadi_header": f"{self.name}_casadi.h"},
+            "files": dict(files) if files is not None else {
+                role: {"name": pattern.format(self.name)}
+                for role, pattern in integrity.FILE_ROLES.items()},
             "stack_usage": {"compiler": stack.compiler if stack else None,
                             "method": "sum of -fstack-usage frames along _eval -> "
                                       "<task>_<fn> -> casadi_f<k> -> largest helper"},
@@ -312,8 +351,92 @@ def robot_entry(robot: Robot, source: str) -> dict[str, Any]:
     }
 
 
+# --- replacing a task folder (finalize) ---------------------------------------------------------
+
+
+def _check_replaceable(out: Path) -> None:
+    """Refuse to replace anything but a task folder: a file, or a non-empty folder without a
+    manifest (``--out .`` must not delete a working directory)."""
+    if out.exists() and not out.is_dir():
+        raise FileExistsError(f"{out} exists and is not a folder: refusing to replace it")
+    if out.is_dir() and not (out / integrity.MANIFEST).is_file() and any(out.iterdir()):
+        raise FileExistsError(f"{out} is a non-empty folder without {integrity.MANIFEST}, not a "
+                              "task folder: refusing to replace it")
+
+
+def _fresh_sibling(out: Path, kind: str) -> Path:
+    """A new, empty folder ``.<name>.<kind>-<random>`` next to ``out`` (same file system, so a
+    rename moves it; created with the usual mode, unlike mkdtemp's 0700)."""
+    while True:
+        path = out.parent / f".{out.name}.{kind}-{secrets.token_hex(4)}"
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+
+
+def _write_synced(path: Path, text: str) -> None:
+    with open(path, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _fsync(folder: Path) -> None:
+    """Flush a folder's entries (its files are flushed as they are written)."""
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _exchange(a: Path, b: Path) -> bool:
+    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False where the system or
+    the file system has no such call (nothing moved then)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    libc = ctypes.CDLL(None, use_errno=True)
+    renameat2 = getattr(libc, "renameat2", None)
+    if renameat2 is None:
+        return False
+    at_fdcwd, rename_exchange = -100, 2
+    if renameat2(at_fdcwd, os.fsencode(a), at_fdcwd, os.fsencode(b), rename_exchange) == 0:
+        return True
+    code = ctypes.get_errno()
+    if code in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):
+        return False
+    raise OSError(code, os.strerror(code), str(b))
+
+
+def _replace_folder(new: Path, target: Path) -> None:
+    """Put the folder ``new`` at ``target``. Where ``target`` exists: exchange the two (after
+    which ``new`` holds the old folder, for the caller to remove), else move the old folder
+    aside, rename the new one in and only then delete the old one (moved back if the rename
+    fails)."""
+    if not target.exists():
+        os.rename(new, target)
+        _fsync(target.parent)
+        return
+    if _exchange(new, target):
+        _fsync(target.parent)
+        return
+    aside = _fresh_sibling(target, "old")
+    os.rename(target, aside / target.name)
+    try:
+        os.rename(new, target)
+    except BaseException:
+        os.rename(aside / target.name, target)
+        aside.rmdir()
+        raise
+    _fsync(target.parent)
+    shutil.rmtree(aside)
+
+
 def generate(task: Task, out_dir: str | Path) -> Path:
-    """Derive every function the task lists and write the task folder ``out_dir``."""
+    """Derive every function the task lists and write the task folder ``out_dir`` (replaced as
+    one step by ``CodegenContext.finalize``: a failure leaves the old folder untouched)."""
     robot = task.robot
     derivations = [DERIVATIONS[short] for short in task.functions]
     modules = sorted({d.module for d in derivations})
