@@ -15,6 +15,7 @@ import pytest
 
 from hybridgen.runtime import StatusError, load
 from hybridgen.runtime.core import contract
+from hybridgen.runtime.core.integrity import digest_line
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = sorted(p for p in (ROOT / "generated").iterdir() if p.is_dir())
@@ -134,7 +135,10 @@ def test_runtime_status_labels_come_from_the_manifest(tmp_path):
         (folder / f.name).write_bytes(f.read_bytes())
     manifest = json.loads((folder / "manifest.json").read_text())
     manifest["contract"]["status_codes"]["-5"] = "SINGULAR_RELABELLED"
-    (folder / "manifest.json").write_text(json.dumps(manifest))
+    text = json.dumps(manifest)
+    (folder / "manifest.json").write_text(text)
+    # an edited manifest is refused unless re-sealed (runtime/core/integrity.py)
+    (folder / "manifest.sha256").write_text(digest_line(text.encode()))
     fn = load(folder)["force_loop"]
     r = fn.inputs[2].shape[1]
     inputs = {p.name: np.zeros(p.shape) for p in fn.inputs}

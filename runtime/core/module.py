@@ -28,7 +28,6 @@ set before a negative status raises, so a failed batch shows every element's cod
 from __future__ import annotations
 
 import ctypes
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -39,6 +38,7 @@ import numpy as np
 
 from . import fastcall
 from .build import build
+from .integrity import verified_manifest
 
 DOUBLE = np.dtype(np.float64)
 # (check, shift of the identity, reason in the InputError) of the positive-definiteness checks
@@ -373,13 +373,10 @@ class GeneratedModule:
 
     def __init__(self, folder: str | Path):
         self.folder = Path(folder)
-        manifest_path = self.folder / "manifest.json"
-        if not manifest_path.is_file():
-            raise FileNotFoundError(f"{manifest_path} not found: is {self.folder} a task folder "
-                                    "written by `make codegen`?")
-        self.manifest = json.loads(manifest_path.read_text())
+        self.manifest = verified_manifest(self.folder)  # load(): digests checked
         self.name = str(self.manifest["task"]["name"])
-        self.library_path = build(self.folder, self.name)
+        self.library_path = build(self.folder, self.name, digests={
+            f["name"]: f["sha256"] for f in self.manifest["files"].values()})
         self._lib = ctypes.CDLL(str(self.library_path))
         contract = self.manifest["contract"]
         cls = _function_class()
@@ -403,5 +400,11 @@ class GeneratedModule:
 
 
 def load(folder: str | Path) -> GeneratedModule:
-    """Compile (or take from the cache) and load a generated task folder."""
+    """Compile (or take from the cache) and load a generated task folder.
+
+    The folder is checked first (``runtime.core.integrity.verified_manifest``): ``manifest.json``
+    against ``manifest.sha256``, and ``<task>.c``, ``<task>.h`` and ``<task>_casadi.h`` against
+    the sha256 the manifest records for them; a mismatch raises ``IntegrityError`` naming the
+    file, before anything is compiled. The library is compiled from the very bytes checked, and
+    a cached one is used only after its own sha256 is checked (``runtime.core.build``)."""
     return GeneratedModule(folder)
