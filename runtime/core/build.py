@@ -98,13 +98,17 @@ def _digest_line(data: bytes, name: str) -> str:
 
 def _valid_entry(entry: Path, name: str) -> bool:
     """Whether the entry's library matches its recorded sha256 (after ``check_trusted`` of the
-    entry and the library, which raises for a foreign or writable one)."""
+    entry and the library, which raises for a foreign or writable one); False for an entry
+    that is incomplete or was just moved aside by a concurrent build."""
     library, digest = entry / name, entry / f"{name}.sha256"
-    check_trusted(entry)
-    if not (library.is_file() and digest.is_file()):
+    try:
+        check_trusted(entry)
+        if not (library.is_file() and digest.is_file()):
+            return False
+        check_trusted(library)
+        return digest.read_text(errors="replace") == _digest_line(library.read_bytes(), name)
+    except FileNotFoundError:
         return False
-    check_trusted(library)
-    return digest.read_text(errors="replace") == _digest_line(library.read_bytes(), name)
 
 
 def _fresh_folder(root: Path, prefix: str) -> Path:
