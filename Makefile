@@ -17,9 +17,10 @@ $(STAMP): pyproject.toml
 # Generate every task into generated/<name>/ (stale folders of removed tasks are deleted),
 # then build and run the embedding example against the result.
 codegen: $(STAMP)
-	rm -rf generated.tmp
+	rm -rf generated.tmp generated.old
 	$(PY) -m hybridgen codegen tasks/*.toml --out generated.tmp
-	rm -rf generated && mv generated.tmp generated
+	if [ -d generated ]; then mv generated generated.old; fi
+	mv generated.tmp generated && rm -rf generated.old
 	$(MAKE) -C examples/embed run
 
 test: $(STAMP)
@@ -43,4 +44,4 @@ fuzz: $(STAMP)
 	$(PY) tests/fuzz.py
 
 clean:
-	rm -rf $(VENV) generated.tmp demo examples/embed/build bench/build build/fuzz
+	rm -rf $(VENV) generated.tmp generated.old demo examples/embed/build bench/build build/fuzz
