@@ -187,9 +187,48 @@ def test_generated_c_is_ascii(task):
         assert (ROOT / "generated" / name / f"{name}{suffix}").read_bytes().isascii()
 
 
-def test_fast_math_is_refused(tmp_path):
-    """-ffast-math would compile the isfinite() guards away: the generated C refuses it."""
-    proc = subprocess.run([compiler(), "-std=c99", "-O2", "-ffast-math", "-c",
-                           str(ROOT / "generated/ur5/ur5.c"), "-o", str(tmp_path / "x.o")],
+def _compile_panda(tmp_path: Path, *flags: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([compiler(), *STRICT, *flags, "-I", str(ROOT / "generated/panda"), "-c",
+                           str(ROOT / "generated/panda/panda.c"), "-o", str(tmp_path / "x.o")],
                           capture_output=True, text=True, check=False)
-    assert proc.returncode != 0 and "-ffast-math breaks isfinite()" in proc.stderr
+
+
+def _predefines(*flags: str) -> str:
+    proc = subprocess.run([compiler(), *flags, "-dM", "-E", "-"], input="",
+                          capture_output=True, text=True, check=False)
+    return proc.stdout if proc.returncode == 0 else ""
+
+
+# Flags that break the NaN/Inf guards (measured, see the comment at the top of
+# derive/templates/task_typed.c.j2) -> the text of the #error that refuses them.
+BROKEN_FP_FLAGS = {
+    "-ffast-math": "-ffast-math breaks isfinite()",
+    "-Ofast": "-ffast-math breaks isfinite()",
+    "-ffinite-math-only": "-ffinite-math-only (or -fno-honor-nans -fno-honor-infinities)",
+    "-fno-signed-zeros": "-fno-signed-zeros (also set by -funsafe-math-optimizations)",
+    "-funsafe-math-optimizations": "-fno-signed-zeros (also set by -funsafe-math-optimizations)",
+}
+
+
+@pytest.mark.parametrize("flag", BROKEN_FP_FLAGS)
+def test_flags_that_break_the_nan_guards_are_refused(tmp_path, flag):
+    """Every flag that lets the compiler drop the NaN/Inf guards stops the build with an
+    #error naming it (gcc: each defines __FAST_MATH__, __FINITE_MATH_ONLY__ = 1 or
+    __NO_SIGNED_ZEROS__; clang defines no macro for -fno-signed-zeros and
+    -funsafe-math-optimizations: skipped there, the guards are under a pragma instead)."""
+    defined = _predefines(*STRICT, flag)
+    if not any(m in defined for m in ("__FAST_MATH__ 1", "__FINITE_MATH_ONLY__ 1",
+                                      "__NO_SIGNED_ZEROS__ 1")):
+        pytest.skip(f"{compiler()} defines no macro for {flag}")
+    proc = _compile_panda(tmp_path, flag)
+    assert proc.returncode != 0 and BROKEN_FP_FLAGS[flag] in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("flag", ["", "-fno-math-errno", "-fno-trapping-math",
+                                  "-freciprocal-math", "-ffp-contract=fast",
+                                  "-fno-finite-math-only"])
+def test_harmless_fp_flags_compile_cleanly(tmp_path, flag):
+    """Without a guard-breaking flag (or with one that no guard depends on) the generated C
+    compiles under the strict flags, warning-free."""
+    proc = _compile_panda(tmp_path, *([flag] if flag else []))
+    assert proc.returncode == 0 and "#error" not in proc.stderr, proc.stderr

@@ -11198,8 +11198,49 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_force_control_work_bytes(casadi_int *
 #include "panda_rigid_plane.h"
 
 /* ---- hybridgen typed interface ---- */
-#ifdef __FAST_MATH__
+/* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
+   refused at compile time, by the macros gcc and clang predefine for them (checked with
+   `cc -dM -E - < /dev/null` and each flag, gcc 12 and clang 22, and by running the guards):
+   - __FAST_MATH__ (-ffast-math, -Ofast; clang also -ffp-model=aggressive): implies all below.
+   - __FINITE_MATH_ONLY__ == 1 (-ffinite-math-only; clang: -fno-honor-nans together with
+     -fno-honor-infinities): the compiler may assume no NaN or Inf, and does: both compilers
+     compile the guards away (measured, gcc 12 and clang 22: status 0 for a NaN or Inf input).
+     gcc and clang define it as 0 otherwise, hence the value test, not #ifdef.
+   - __NO_SIGNED_ZEROS__ (gcc: -fno-signed-zeros, also set by -funsafe-math-optimizations):
+     gcc 12 -O2 then drops the x * 0 accumulation of the finite guard, so a NaN or Inf input
+     reaches the kernel (measured on panda: NONFINITE_OUTPUT from the output guard instead
+     of NONFINITE_INPUT; a kernel that does not propagate NaN would return it as finite).
+   - __ASSOCIATIVE_MATH__ (gcc: -fassociative-math, -funsafe-math-optimizations): reassociated
+     sums and pivots; gcc sets it only with __NO_SIGNED_ZEROS__, refused on its own name too.
+   - _M_FP_FAST (MSVC /fp:fast): the same assumptions as -ffast-math.
+   Allowed, because no guard depends on them: -fno-math-errno (__NO_MATH_ERRNO__),
+   -fno-trapping-math (__NO_TRAPPING_MATH__), -freciprocal-math (__RECIPROCAL_MATH__: x / y as
+   x * (1 / y), a rounding change; NaN and Inf still propagate), -ffp-contract=fast.
+   clang defines no macro for -fno-honor-nans or -fno-honor-infinities alone, nor for
+   -fno-signed-zeros, -fassociative-math or -funsafe-math-optimizations, and -fno-honor-nans
+   alone breaks the guards (measured): for clang (11 and later) the pragma below restores IEEE
+   semantics for the rest of this file (the guards and the typed entry points) whatever the
+   flags (measured: NONFINITE_INPUT again under -fno-honor-nans and even -ffast-math). */
+#if defined(__FAST_MATH__)
 #error "-ffast-math breaks isfinite(), on which the NaN/Inf guards below rely"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "-ffinite-math-only (or -fno-honor-nans -fno-honor-infinities) lets the compiler assume no NaN or Inf: the NaN/Inf guards below would be compiled away"
+#endif
+#if defined(__NO_SIGNED_ZEROS__)
+#error "-fno-signed-zeros (also set by -funsafe-math-optimizations) lets gcc drop the x * 0 sums of the NaN/Inf input guard below"
+#endif
+#if defined(__ASSOCIATIVE_MATH__)
+#error "-fassociative-math (set by -funsafe-math-optimizations) reassociates the NaN/Inf guards and the checks below"
+#endif
+#if defined(_M_FP_FAST)
+#error "/fp:fast breaks the NaN/Inf guards below"
+#endif
+#if defined(__clang__)
+#pragma clang diagnostic push
+#pragma clang diagnostic ignored "-Wunknown-pragmas"
+#pragma float_control(precise, on)
+#pragma clang diagnostic pop
 #endif
 
 /* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
