@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import importlib.metadata
+import math
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -244,15 +246,174 @@ def load_urdf(
         root = ET.fromstring(text)
     except ET.ParseError as exc:
         raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
+    fixed_mimics = []
     for joint in root.iter("joint"):
-        if joint.find("mimic") is not None and joint.get("name") not in lock:
+        if joint.find("mimic") is None:
+            continue
+        if joint.get("type") == "fixed":
+            fixed_mimics.append(str(joint.get("name")))
+        elif joint.get("name") not in lock:
             raise ModelError(
                 f"joint '{joint.get('name')}' in {path.name} has type mimic, which hybridgen "
                 "does not support; lock it or remove the <mimic> tag"
             )
+    if fixed_mimics:
+        # A fixed joint never moves, so there is nothing to mimic (stock example-robot-data
+        # talos_left_arm.urdf has such tags on its gripper): ignored, as Pinocchio does.
+        warnings.warn(f"{path.name}: <mimic> ignored on fixed joint(s) "
+                      f"{', '.join(fixed_mimics)} (a fixed joint does not move)", UserWarning,
+                      stacklevel=2)
+    check_urdf_physics(root, path.name)
     try:
         model = pin.buildModelFromXML(text.decode())
     except (RuntimeError, ValueError) as exc:
         raise ModelError(f"cannot parse URDF {path}: {exc}") from exc
-    return build_robot(model, frame, lock, lock_positions, hashlib.sha256(text).hexdigest(),
-                       payload)
+    robot = build_robot(model, frame, lock, lock_positions, hashlib.sha256(text).hexdigest(),
+                        payload)
+    check_mass_matrix(robot, path.name)
+    return robot
+
+
+# Tolerance of the inertia checks: URDF inertias are printed decimals (CAD exports round to
+# ~6 significant digits), so a principal moment or a triangle inequality may miss by rounding;
+# 1e-6 of the largest moment, plus 1e-15 kg m^2 for the round-off of tensors that are zero,
+# admits that and nothing physical.
+INERTIA_RTOL = 1e-6
+INERTIA_ATOL = 1e-15
+# M counts as singular when its smallest eigenvalue is below this fraction of its largest.
+MASS_MATRIX_RCOND = 1e-12
+
+
+def _numbers(element: ET.Element, attribute: str, count: int, where: str,
+             default: str | None = None) -> list[float]:
+    """``count`` finite floats from ``element``'s ``attribute`` (space-separated), or a
+    ``ModelError`` naming ``where`` (the link or joint, the tag and the attribute)."""
+    raw = element.get(attribute, default)
+    if raw is None:
+        raise ModelError(f"{where}: missing attribute '{attribute}'")
+    try:
+        values = [float(v) for v in raw.split()]
+    except ValueError:
+        values = []
+    if len(values) != count:
+        raise ModelError(f"{where}: '{attribute}' must be {count} number(s), got '{raw}'")
+    if not all(math.isfinite(v) for v in values):
+        raise ModelError(f"{where}: '{attribute}' must be finite, got '{raw}'")
+    return values
+
+
+def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
+    """Refuse a URDF whose numbers no rigid body can have, before Pinocchio reads it: every
+    ``<inertial>``'s mass finite and >= 0, its inertia tensor finite, positive semi-definite,
+    its principal moments satisfying the triangle inequality (I1 + I2 >= I3), no rotational
+    inertia without mass, finite origins; every moving joint's axis finite and non-zero.
+
+    Numbers that are not numbers (missing, NaN, Inf) and negative masses are refused on every
+    link; the physical consistency of the inertia (semi-definite, triangle inequality, no
+    inertia without mass) on every link that moves, i.e. that a non-fixed joint carries: a
+    link welded to the fixed base never enters M, and stock models have unphysical ones there
+    (example-robot-data's anymal, go1, hyq bases, tiago's antennas).
+    A massless link without inertia is legitimate (a frame: Pinocchio merges it into its
+    parent); whether the bodies a joint carries make M singular is ``check_mass_matrix``'s
+    question. Zero principal moments (a point mass, a thin rod) are physical limits, allowed.
+    Each error is a ``ModelError`` naming the link or the joint and the field.
+    """
+    parent: dict[str, tuple[str, str]] = {}  # child link -> (parent link, joint type)
+    for joint in root.iter("joint"):
+        p, c = joint.find("parent"), joint.find("child")
+        if p is not None and c is not None:
+            parent[str(c.get("link"))] = (str(p.get("link")), str(joint.get("type")))
+
+    def moves(link: str) -> bool:
+        seen = set()
+        while link in parent and link not in seen:
+            seen.add(link)
+            link, kind = parent[link]
+            if kind != "fixed":
+                return True
+        return False
+
+    for link in root.iter("link"):
+        name = link.get("name")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        where = f"{source}: link '{name}'"
+        origin = inertial.find("origin")
+        if origin is not None:
+            _numbers(origin, "xyz", 3, f"{where} inertial/origin", "0 0 0")
+            _numbers(origin, "rpy", 3, f"{where} inertial/origin", "0 0 0")
+        mass_tag = inertial.find("mass")
+        mass = 0.0 if mass_tag is None else _numbers(mass_tag, "value", 1,
+                                                     f"{where} inertial/mass")[0]
+        if mass < 0:
+            raise ModelError(f"{where} inertial/mass: must be >= 0, got {mass}")
+        tag = inertial.find("inertia")
+        if tag is None:
+            I = np.zeros((3, 3))
+        else:
+            v = {k: _numbers(tag, k, 1, f"{where} inertial/inertia", "0")[0]
+                 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            I = np.array([[v["ixx"], v["ixy"], v["ixz"]], [v["ixy"], v["iyy"], v["iyz"]],
+                          [v["ixz"], v["iyz"], v["izz"]]])
+        if not moves(str(name)):
+            continue
+        ev = np.linalg.eigvalsh(I)
+        tol = INERTIA_RTOL * max(abs(ev[-1]), abs(ev[0])) + INERTIA_ATOL
+        if ev[0] < -tol:
+            raise ModelError(f"{where} inertial/inertia: not positive semi-definite "
+                             f"(principal moments {ev.tolist()})")
+        if ev[2] > ev[0] + ev[1] + tol:
+            raise ModelError(f"{where} inertial/inertia: principal moments {ev.tolist()} violate "
+                             "the triangle inequality I1 + I2 >= I3 (no mass distribution has "
+                             "them)")
+        if mass == 0 and ev[2] > 0:
+            raise ModelError(f"{where} inertial: rotational inertia {ev.tolist()} without mass "
+                             "(mass is 0)")
+    for joint in root.iter("joint"):
+        name, kind = joint.get("name"), joint.get("type")
+        where = f"{source}: joint '{name}'"
+        origin = joint.find("origin")
+        if origin is not None:
+            _numbers(origin, "xyz", 3, f"{where} origin", "0 0 0")
+            _numbers(origin, "rpy", 3, f"{where} origin", "0 0 0")
+        if kind not in ("revolute", "continuous", "prismatic"):
+            continue
+        axis_tag = joint.find("axis")
+        if axis_tag is None:
+            continue  # URDF default: (1, 0, 0)
+        axis = _numbers(axis_tag, "xyz", 3, f"{where} axis")
+        if not any(axis):
+            raise ModelError(f"{where} axis: xyz is the zero vector; a {kind} joint needs a "
+                             "direction")
+
+
+def check_mass_matrix(robot: Robot, source: str = "model") -> None:
+    """Refuse a robot whose joint-space inertia M is singular at the neutral configuration:
+    first by name a joint whose carried bodies (its subtree, fixed links merged in) have no
+    inertia about its axis, M_jj = 0 at every configuration; then any remaining singular
+    direction, naming the joint that dominates it."""
+    model = robot.model
+    data = model.createData()
+    q = pin.neutral(model)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    scale = max(float(np.abs(np.diag(M)).max()), 1e-300)
+    for joint in robot.joints:
+        if M[joint.idx_v, joint.idx_v] <= MASS_MATRIX_RCOND * scale:
+            jid = model.getJointId(joint.name)
+            links = [f.name for f in model.frames
+                     if f.type == pin.FrameType.BODY and f.parentJoint in model.subtrees[jid]]
+            raise ModelError(
+                f"{source}: joint '{joint.name}' moves no inertia (links {', '.join(links)} have "
+                "zero mass and inertia about its axis), so the joint-space inertia M is "
+                "singular; give them mass and inertia, or make the joint fixed or lock it")
+    w, V = np.linalg.eigh(M)
+    if w[0] <= MASS_MATRIX_RCOND * w[-1]:
+        worst = robot.joints[0]
+        for joint in robot.joints:
+            if abs(V[joint.idx_v, 0]) > abs(V[worst.idx_v, 0]):
+                worst = joint
+        raise ModelError(f"{source}: the joint-space inertia M is singular at the neutral "
+                         f"configuration (eigenvalues {w[0]:.3g} .. {w[-1]:.3g}), mostly along "
+                         f"joint '{worst.name}'; check the masses and inertias it carries")

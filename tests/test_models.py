@@ -157,3 +157,118 @@ def test_task_payload_matches_pinocchio_append_body(tmp_path):
                 gap = min(gap, err)
     assert worst < 1e-12, worst
     assert gap > 1e-3, gap
+
+
+# --- physics validated at codegen (load_urdf): each broken number is named by link/joint ---
+
+def _chain_urdf(l1: str = '<mass value="1.0"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>',
+                l2: str = '<mass value="0.5"/><inertia ixx="0.004" iyy="0.004" izz="0.002"/>',
+                base: str = "", axis1: str = "0 0 1", origin1: str = "0 0 0.1",
+                j2: str = 'type="revolute"><axis xyz="0 1 0"/>',
+                j2_origin: str = "0.3 0 0", extra: str = "") -> str:
+    """A two-link arm: base -j1 (revolute, axis1)-> l1 -j2-> l2 -fixed-> tip. Each argument
+    replaces one field, so each test breaks exactly one thing."""
+    limit = '<limit lower="-2" upper="2" effort="10" velocity="2"/>'
+    return f"""<?xml version="1.0"?>
+<robot name="chain">
+  <link name="base">{f"<inertial>{base}</inertial>" if base else ""}</link>
+  <link name="l1"><inertial><origin xyz="0.1 0 0"/>{l1}</inertial></link>
+  <link name="l2"><inertial><origin xyz="0.1 0.02 0"/>{l2}</inertial></link>
+  <link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+    <origin xyz="{origin1}"/><axis xyz="{axis1}"/>{limit}</joint>
+  <joint name="j2" {j2}<parent link="l1"/><child link="l2"/>
+    <origin xyz="{j2_origin}"/>{limit}</joint>
+  <joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/>
+    <origin xyz="0.2 0 0"/></joint>{extra}
+</robot>
+"""
+
+
+def _write(tmp_path, text: str):
+    path = tmp_path / "chain.urdf"
+    path.write_text(text)
+    return path
+
+
+def test_valid_chain_loads(tmp_path):
+    robot = load_urdf(_write(tmp_path, _chain_urdf()), "tip")
+    assert robot.nv == 2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"l1": '<mass value="-1"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l1' inertial/mass: must be >= 0, got -1.0"),
+        ({"l1": '<mass value="nan"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l1' inertial/mass: 'value' must be finite, got 'nan'"),
+        ({"l2": '<mass value="inf"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l2' inertial/mass: 'value' must be finite, got 'inf'"),
+        ({"l1": '<mass value="1 kg"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l1' inertial/mass: 'value' must be 1 number"),
+        ({"l1": '<mass/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l1' inertial/mass: missing attribute 'value'"),
+        ({"l1": '<mass value="1"/><inertia ixx="-0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l1' inertial/inertia: not positive semi-definite"),
+        ({"l1": '<mass value="1"/><inertia ixx="0.01" ixy="0.05" iyy="0.02" izz="0.02"/>'},
+         "link 'l1' inertial/inertia: not positive semi-definite"),
+        ({"l2": '<mass value="1"/><inertia ixx="0.001" iyy="0.001" izz="0.01"/>'},
+         "link 'l2' inertial/inertia: principal moments .* violate the triangle inequality"),
+        ({"l2": '<mass value="1"/><inertia ixx="0.01" iyy="0.02" izz="nan"/>'},
+         "link 'l2' inertial/inertia: 'izz' must be finite"),
+        ({"l2": '<mass value="0"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+         "link 'l2' inertial: rotational inertia .* without mass"),
+        ({"axis1": "0 0 0"}, "joint 'j1' axis: xyz is the zero vector"),
+        ({"axis1": "0 nan 1"}, "joint 'j1' axis: 'xyz' must be finite"),
+        ({"axis1": "0 1"}, "joint 'j1' axis: 'xyz' must be 3 number"),
+        ({"origin1": "0 0 inf"}, "joint 'j1' origin: 'xyz' must be finite"),
+        # l2 massless: j2 carries nothing, M_22 = 0 at every configuration.
+        ({"l2": '<mass value="0"/><inertia ixx="0" iyy="0" izz="0"/>'},
+         "joint 'j2' moves no inertia .*links l2, tip"),
+        # j2 coaxial with j1 and l1 massless: M = [[I, I], [I, I]], singular with a non-zero
+        # diagonal.
+        ({"l1": '<mass value="0"/><inertia ixx="0" iyy="0" izz="0"/>',
+          "j2": 'type="revolute"><axis xyz="0 0 1"/>', "j2_origin": "0 0 0"},
+         "the joint-space inertia M is singular at the neutral configuration"),
+    ],
+    ids=["negative_mass", "nan_mass", "inf_mass", "mass_not_a_number", "mass_missing",
+         "negative_moment", "indefinite", "triangle", "nan_inertia", "inertia_without_mass",
+         "zero_axis", "nan_axis", "short_axis", "inf_origin", "massless_moving_body",
+         "singular_M"],
+)
+def test_unphysical_urdf_is_refused(tmp_path, kwargs, message):
+    """Every number a rigid body cannot have is a ModelError naming the link or joint and the
+    field, before any code is derived."""
+    with pytest.raises(ModelError, match=message):
+        load_urdf(_write(tmp_path, _chain_urdf(**kwargs)), "tip")
+
+
+def test_what_is_physical_or_irrelevant_loads(tmp_path):
+    """A point mass (zero inertia about its centre), a massless frame link (tip) and an
+    unphysical inertia on a link welded to the fixed base (never in M; stock models have such
+    bases) are accepted."""
+    point = '<mass value="0.5"/><inertia ixx="0" iyy="0" izz="0"/>'
+    welded = '<mass value="1"/><inertia ixx="0" iyy="0" izz="3e-6"/>'
+    robot = load_urdf(_write(tmp_path, _chain_urdf(l2=point, base=welded)), "tip")
+    assert robot.nv == 2
+
+
+def test_mimic_on_a_fixed_joint_is_ignored_with_a_warning(tmp_path):
+    extra = """
+  <link name="finger"><inertial><mass value="0.1"/>
+    <inertia ixx="1e-5" iyy="1e-5" izz="1e-5"/></inertial></link>
+  <joint name="finger_joint" type="fixed"><parent link="l2"/><child link="finger"/>
+    <mimic joint="j2" multiplier="-1" offset="0"/></joint>"""
+    with pytest.warns(UserWarning, match=r"<mimic> ignored on fixed joint\(s\) finger_joint"):
+        robot = load_urdf(_write(tmp_path, _chain_urdf(extra=extra)), "tip")
+    assert robot.nv == 2
+
+
+def test_stock_talos_arm_with_fixed_mimics_loads():
+    """example-robot-data's talos_left_arm.urdf puts <mimic> on four fixed gripper joints;
+    they used to be refused with advice ("lock it") that a fixed joint cannot follow."""
+    urdf = example_robot_urdf("talos_data/robots/talos_left_arm.urdf")
+    with pytest.warns(UserWarning, match="gripper_left_inner_double_joint"):
+        robot = load_urdf(urdf, "arm_left_7_link")
+    assert robot.nv >= 7
