@@ -191,6 +191,8 @@ def build_robot(
     """
     lock_positions = dict(lock_positions or {})
     for name in list(lock) + list(lock_positions):
+        if not isinstance(name, str):
+            raise ModelError(f"lock: joints are named by strings, got {name!r}")
         if not model.existJointName(name):
             raise ModelError(
                 f"cannot lock joint '{name}': no such joint "
@@ -203,11 +205,17 @@ def build_robot(
         q_ref = pin.neutral(model)
         for name, value in lock_positions.items():
             joint = model.joints[model.getJointId(name)]
-            position = np.atleast_1d(np.asarray(value, dtype=np.float64))
+            try:
+                position = np.atleast_1d(np.asarray(value, dtype=np.float64))
+            except (TypeError, ValueError):
+                raise ModelError(f"lock_positions.{name}: expected {joint.nq} number(s), got "
+                                 f"{value!r}") from None
             if position.shape != (joint.nq,):
                 raise ModelError(
                     f"lock_positions.{name}: expected {joint.nq} value(s), got {position.size}"
                 )
+            if not np.all(np.isfinite(position)):
+                raise ModelError(f"lock_positions.{name}: must be finite, got {value!r}")
             q_ref[joint.idx_q : joint.idx_q + joint.nq] = position
         model = pin.buildReducedModel(model, [model.getJointId(n) for n in lock], q_ref)
     if not model.existFrame(frame):

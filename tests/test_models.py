@@ -272,3 +272,13 @@ def test_stock_talos_arm_with_fixed_mimics_loads():
     with pytest.warns(UserWarning, match="gripper_left_inner_double_joint"):
         robot = load_urdf(urdf, "arm_left_7_link")
     assert robot.nv >= 7
+
+
+def test_lock_entries_are_checked():
+    urdf = example_robot_urdf("ur5")
+    with pytest.raises(ModelError, match="lock: joints are named by strings, got 1"):
+        load_urdf(urdf, "tool0", [1])
+    with pytest.raises(ModelError, match=r"lock_positions.elbow_joint: expected 1 number\(s\)"):
+        load_urdf(urdf, "tool0", ["elbow_joint"], {"elbow_joint": ["a"]})
+    with pytest.raises(ModelError, match="lock_positions.elbow_joint: must be finite"):
+        load_urdf(urdf, "tool0", ["elbow_joint"], {"elbow_joint": [float("nan")]})
