@@ -21,11 +21,78 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata
+import json
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
+
+
+class UsageError(Exception):
+    """A user error the CLI reports as one line on stderr, exit status 2."""
+
+
+def _load_task_file(path: str):
+    """``load_task`` with the file-system errors it leaves to the caller (a directory, an
+    unreadable file) turned into the same one-line ``TaskError``."""
+    from hybridgen.derive.task import TaskError, load_task
+
+    if Path(path).is_dir():
+        raise TaskError(f"{path} is a directory, not a task file (give tasks/<name>.toml)")
+    try:
+        return load_task(path)
+    except OSError as exc:
+        raise TaskError(f"cannot read task file {path}: {exc.strerror or exc}") from exc
+
+
+def _writable_folder(folder: Path, option: str) -> Path:
+    """Create ``folder`` (and its parents) or raise ``UsageError`` naming ``option``."""
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"{option} {folder}: a file is in the way, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {folder}: cannot create the folder "
+                         f"({exc.strerror or exc})") from exc
+    return folder
+
+
+def _one_line(exc: BaseException) -> str:
+    """The first line of an exception's message and, for a compiler's report, its first
+    error line."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()] or [repr(exc)]
+    first = lines[0].rstrip(":")
+    errors = [line for line in lines[1:] if ": error:" in line]
+    return f"{first}: {errors[0]}" if errors else first
+
+
+def _check_manifest(folder: Path, task_name: str) -> None:
+    """Refuse a generated folder whose manifest.json is not what ``make codegen`` writes (not
+    JSON, a missing section, another task's) before the runtime compiles and loads it."""
+    path = folder / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"cannot read {path}: {exc}") from exc
+    except json.JSONDecodeError as exc:
+        raise UsageError(f"{path} is not valid JSON ({exc}); regenerate it with `hybridgen "
+                         "codegen`") from exc
+    problem = None
+    if not isinstance(manifest, dict):
+        problem = "not a JSON object"
+    elif not isinstance(manifest.get("task"), dict) or "name" not in manifest["task"]:
+        problem = "no 'task.name'"
+    elif not isinstance(manifest.get("functions"), dict) or not manifest["functions"]:
+        problem = "no 'functions' table"
+    elif not isinstance(manifest.get("contract"), dict):
+        problem = "no 'contract' table"
+    elif manifest["task"]["name"] != task_name:
+        problem = f"it is task '{manifest['task']['name']}', not '{task_name}'"
+    if problem:
+        raise UsageError(f"{path} is not a manifest written by `hybridgen codegen`: {problem}; "
+                         "regenerate it")
 
 
 def _list_functions() -> int:
@@ -41,7 +108,7 @@ def _list_functions() -> int:
 def _codegen(args: argparse.Namespace) -> int:
     from hybridgen.derive.codegen import generate
     from hybridgen.derive.schemes import check_task
-    from hybridgen.derive.task import TaskError, load_task, task_from_urdf
+    from hybridgen.derive.task import TaskError, task_from_urdf
 
     if args.list_functions:
         return _list_functions()
@@ -55,7 +122,7 @@ def _codegen(args: argparse.Namespace) -> int:
         else:
             if not args.tasks:
                 raise TaskError("give task files, or --urdf/--frame/--name")
-            tasks = [load_task(path) for path in args.tasks]
+            tasks = [_load_task_file(path) for path in args.tasks]
         for task in tasks:
             check_task(task)
     except TaskError as exc:
@@ -65,9 +132,20 @@ def _codegen(args: argparse.Namespace) -> int:
     if len(set(names)) != len(names):
         print(f"hybridgen codegen: error: two tasks share a name: {names}", file=sys.stderr)
         return 2
+    try:
+        _writable_folder(Path(args.out), "--out")
+    except UsageError as exc:
+        print(f"hybridgen codegen: error: {exc}", file=sys.stderr)
+        return 2
     for task in tasks:
         start = time.perf_counter()
-        folder = generate(task, Path(args.out) / task.name)
+        try:
+            folder = generate(task, Path(args.out) / task.name)
+        except OSError as exc:
+            print(f"hybridgen codegen: error: --out {args.out}: cannot write "
+                  f"{exc.filename or Path(args.out) / task.name} ({exc.strerror or exc})",
+                  file=sys.stderr)
+            return 2
         print(f"{task.name}: {', '.join(task.functions)} -> {folder} "
               f"({time.perf_counter() - start:.1f} s)")
     return 0
@@ -294,8 +372,9 @@ def _contact_demos(root: Path, out: Path) -> None:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from hybridgen.derive.task import TaskError, load_task
+    from hybridgen.derive.task import TaskError
     from hybridgen.runtime import load
+    from hybridgen.runtime.core.build import BuildError
     from hybridgen.runtime.scenarios.closed_loop import NotSimulable, controls_of, simulate_task
 
     if not (args.dt > 0 and args.duration > 0):
@@ -303,7 +382,7 @@ def _simulate(args: argparse.Namespace) -> int:
               f"{args.dt}, {args.duration}", file=sys.stderr)
         return 2
     try:
-        task = load_task(args.task)
+        task = _load_task_file(args.task)
     except TaskError as exc:
         print(f"hybridgen simulate: error: {exc}", file=sys.stderr)
         return 2
@@ -314,10 +393,19 @@ def _simulate(args: argparse.Namespace) -> int:
             print(f"hybridgen simulate: error: no generated code in {folder}; run `hybridgen "
                   f"codegen {args.task}` first", file=sys.stderr)
             return 2
-        Path(args.out).mkdir(parents=True, exist_ok=True)
-        summaries = simulate_task(task, load(folder), args.out, args.dt, args.duration)
+        _check_manifest(folder, task.name)
+        _writable_folder(Path(args.out), "--out")
+        try:
+            module = load(folder)
+        except (BuildError, OSError, KeyError, TypeError, ValueError) as exc:
+            raise UsageError(f"cannot load the generated code in {folder} ({_one_line(exc)}); "
+                             f"regenerate it with `hybridgen codegen {args.task}`") from exc
+        summaries = simulate_task(task, module, args.out, args.dt, args.duration)
     except NotSimulable as exc:
         print(f"hybridgen simulate: {exc}", file=sys.stderr)
+        return 2
+    except UsageError as exc:
+        print(f"hybridgen simulate: error: {exc}", file=sys.stderr)
         return 2
     for summary in summaries:
         print(summary.text())
@@ -356,13 +444,19 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--generated", default="generated",
                      help="parent folder of the generated code (default: generated)")
     args = parser.parse_args(argv)
-    if args.command == "codegen":
-        return _codegen(args)
-    if args.command == "demo":
-        return _demo(args)
-    if args.command == "simulate":
-        return _simulate(args)
-    return 2  # pragma: no cover - argparse rejects unknown commands
+    # A warning (a <mimic> ignored on a fixed joint, ...) is one line, not a source excerpt.
+    previous = warnings.formatwarning
+    warnings.formatwarning = lambda message, *_args, **_kw: f"hybridgen: warning: {message}\n"
+    try:
+        if args.command == "codegen":
+            return _codegen(args)
+        if args.command == "demo":
+            return _demo(args)
+        if args.command == "simulate":
+            return _simulate(args)
+        return 2  # pragma: no cover - argparse rejects unknown commands
+    finally:
+        warnings.formatwarning = previous
 
 
 if __name__ == "__main__":
