@@ -312,9 +312,11 @@ def _numbers(element: ET.Element, attribute: str, count: int, where: str,
 
 def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
     """Refuse a URDF whose numbers no rigid body can have, before Pinocchio reads it: every
-    ``<inertial>``'s mass finite and >= 0, its inertia tensor finite, positive semi-definite,
-    its principal moments satisfying the triangle inequality (I1 + I2 >= I3), no rotational
-    inertia without mass, finite origins; every moving joint's axis finite and non-zero.
+    ``<inertial>``'s mass finite and >= 0, its inertia tensor finite and positive
+    semi-definite, finite origins; every moving joint's axis finite and non-zero. Principal
+    moments that violate the triangle inequality (I1 + I2 >= I3) and rotational inertia
+    without mass are warned about (UserWarning), not refused: physically inconsistent, they
+    leave M positive semi-definite, and stock models (allegro, romeo, pr2, bolt) have them.
 
     Numbers that are not numbers (missing, NaN, Inf) and negative masses are refused on every
     link; the physical consistency of the inertia (semi-definite, triangle inequality, no
@@ -371,13 +373,16 @@ def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
         if ev[0] < -tol:
             raise ModelError(f"{where} inertial/inertia: not positive semi-definite "
                              f"(principal moments {ev.tolist()})")
+        # Physically inconsistent but harmless to M (still positive semi-definite): stock
+        # models have them (allegro, romeo, pr2, bolt's feet), so a warning, not a refusal.
         if ev[2] > ev[0] + ev[1] + tol:
-            raise ModelError(f"{where} inertial/inertia: principal moments {ev.tolist()} violate "
-                             "the triangle inequality I1 + I2 >= I3 (no mass distribution has "
-                             "them)")
+            warnings.warn(f"{where} inertial/inertia: principal moments {ev.tolist()} violate "
+                          "the triangle inequality I1 + I2 >= I3 (no mass distribution has "
+                          "them); the dynamics use them as given", UserWarning, stacklevel=2)
         if mass == 0 and ev[2] > 0:
-            raise ModelError(f"{where} inertial: rotational inertia {ev.tolist()} without mass "
-                             "(mass is 0)")
+            warnings.warn(f"{where} inertial: rotational inertia {ev.tolist()} without mass "
+                          "(mass is 0); the dynamics use it as given", UserWarning,
+                          stacklevel=2)
     for joint in root.iter("joint"):
         name, kind = joint.get("name"), joint.get("type")
         where = f"{source}: joint '{name}'"

@@ -213,12 +213,8 @@ def test_valid_chain_loads(tmp_path):
          "link 'l1' inertial/inertia: not positive semi-definite"),
         ({"l1": '<mass value="1"/><inertia ixx="0.01" ixy="0.05" iyy="0.02" izz="0.02"/>'},
          "link 'l1' inertial/inertia: not positive semi-definite"),
-        ({"l2": '<mass value="1"/><inertia ixx="0.001" iyy="0.001" izz="0.01"/>'},
-         "link 'l2' inertial/inertia: principal moments .* violate the triangle inequality"),
         ({"l2": '<mass value="1"/><inertia ixx="0.01" iyy="0.02" izz="nan"/>'},
          "link 'l2' inertial/inertia: 'izz' must be finite"),
-        ({"l2": '<mass value="0"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
-         "link 'l2' inertial: rotational inertia .* without mass"),
         ({"axis1": "0 0 0"}, "joint 'j1' axis: xyz is the zero vector"),
         ({"axis1": "0 nan 1"}, "joint 'j1' axis: 'xyz' must be finite"),
         ({"axis1": "0 1"}, "joint 'j1' axis: 'xyz' must be 3 number"),
@@ -233,7 +229,7 @@ def test_valid_chain_loads(tmp_path):
          "the joint-space inertia M is singular at the neutral configuration"),
     ],
     ids=["negative_mass", "nan_mass", "inf_mass", "mass_not_a_number", "mass_missing",
-         "negative_moment", "indefinite", "triangle", "nan_inertia", "inertia_without_mass",
+         "negative_moment", "indefinite", "nan_inertia",
          "zero_axis", "nan_axis", "short_axis", "inf_origin", "massless_moving_body",
          "singular_M"],
 )
@@ -241,6 +237,19 @@ def test_unphysical_urdf_is_refused(tmp_path, kwargs, message):
     """Every number a rigid body cannot have is a ModelError naming the link or joint and the
     field, before any code is derived."""
     with pytest.raises(ModelError, match=message):
+        load_urdf(_write(tmp_path, _chain_urdf(**kwargs)), "tip")
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"l2": '<mass value="1"/><inertia ixx="0.001" iyy="0.001" izz="0.01"/>'},
+     "link 'l2' inertial/inertia: principal moments .* violate the triangle inequality"),
+    ({"l1": '<mass value="0"/><inertia ixx="0.01" iyy="0.02" izz="0.02"/>'},
+     "link 'l1' inertial: rotational inertia .* without mass"),
+], ids=["triangle", "inertia_without_mass"])
+def test_inconsistent_but_semidefinite_inertia_loads_with_a_warning(tmp_path, kwargs, message):
+    """Stock models (allegro, romeo, pr2, bolt) carry these: M stays positive semi-definite, so
+    the model loads and the user is told which link."""
+    with pytest.warns(UserWarning, match=message):
         load_urdf(_write(tmp_path, _chain_urdf(**kwargs)), "tip")
 
 
