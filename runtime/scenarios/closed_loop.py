@@ -181,6 +181,9 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
     normal = None
     if contact.kind == "vertices":
         plant = ContactPlant(robot.model, robot.frame, vertices_of(task), state0)
+        assert contact.normals is not None
+        if np.ptp(contact.normals, axis=0).max() == 0.0:  # one plane normal: a face or an edge
+            normal = contact.normals[0]
     elif contact.kind == "normals":
         assert contact.vectors is not None
         in_frame = contact.frame == "operational"
