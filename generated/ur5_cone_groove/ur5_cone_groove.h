@@ -217,7 +217,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[3];
   casadi_real* res[4];
   casadi_int iw[1];
-  casadi_real w[153];
+  casadi_real w[73];
 } ur5_cone_groove_contact_workspace;
 /* Evaluate once; returns a UR5_CONE_GROOVE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
