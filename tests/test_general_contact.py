@@ -13,11 +13,19 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.codegen import generate
+from hybridgen.derive.contact import ContactSpec
 from hybridgen.derive.models import load_urdf
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import StatusError, load
-from hybridgen.runtime.scenarios.contact import rod_scenario
-from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment, Vertex
+from hybridgen.runtime.scenarios.common import reference_configuration
+from hybridgen.runtime.scenarios.contact import rod_scenario, vertices_of
+from hybridgen.runtime.simulation import (
+    ContactPlant,
+    State,
+    TranslatingEnvironment,
+    Vertex,
+    simulate,
+)
 
 from conftest import record_error
 from reference import (
@@ -152,6 +160,110 @@ def test_contact_geometry_against_pinocchio(name, tasks, modules, world_normals)
     record_error(name, "N^T T / |N||T|", worst_nt, 30)
     record_error(name, "T_dot_beta (finite diff.)", worst_b, 30)
     assert worst_n < 1e-13 and worst_nt < 1e-13 and worst_b < 1e-7
+
+
+# --- the task models against the contact plant's physics -------------------------------------
+
+
+def _plant_contact(plant, frame_id, x):
+    """N, T, T_dot_beta of the plant's contact at the operational frame, from Pinocchio alone:
+    T = J null(Jn), the frame velocities the plant's vertex rows Jn = [n_i^T J_ci] allow; N its
+    reciprocal complement (SVD); T_dot_beta = N (N^T N)^-1 N^T thetadot, thetadot = J q_ddot +
+    J_dot q_dot of the plant's exact constrained dynamics (N^T thetadot is the constraint's
+    drift whatever the torque: tau = 0 here)."""
+    dyn = plant.solve(0.0, x, np.zeros(plant.model.nv), stabilize=False)
+    model, data = plant.model, plant.data
+    Jn = np.array([n @ pin.getFrameJacobian(model, data, f, pin.LOCAL_WORLD_ALIGNED)[:3]
+                   for f, n in zip(plant.vertex_ids, plant.normals, strict=True)])
+    J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+    a0 = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED).vector
+    T = J @ null_space(Jn.T)
+    N = null_space(T)
+    return N, T, N @ np.linalg.solve(N.T @ N, N.T @ (J @ dyn.q_ddot + a0)), J
+
+
+def _former_model(name, task, oMf0):
+    """The task's previous [contact]: ur5_edge's normals fixed in the tool frame (force along
+    its z, couple about its y); ur5_cone_groove's tangents constant in the world, here placed
+    at the start pose of the current geometry (rotation about the axis through o along the
+    tool's z, translation along the groove)."""
+    if name == "ur5_edge":
+        return ContactSpec("normals", 2, "operational", vectors=np.eye(6)[:, [2, 4]])
+    groove = np.array([1.0, 0.0, 0.3]) / np.linalg.norm([1.0, 0.0, 0.3])
+    axis = oMf0.rotation[:, 2]
+    return ContactSpec("tangents", 4, "world", vectors=np.column_stack([
+        np.concatenate([np.cross(oMf0.translation, axis), axis]),
+        np.concatenate([groove, np.zeros(3)])]))
+
+
+def _start_twist(name, oMf0):
+    """The start velocity along the contact (LWA at o): the edge slides (0.28 m/s), turns about
+    the plane normal and rolls about itself (1 rad/s each); the cone slides along the groove
+    (0.2 m/s) and turns about its axis (1 rad/s)."""
+    R = oMf0.rotation
+    if name == "ur5_edge":
+        return np.concatenate([0.2 * R[:, 0] + 0.2 * R[:, 1], R[:, 2] + R[:, 0]])
+    groove = np.array([1.0, 0.0, 0.3]) / np.linalg.norm([1.0, 0.0, 0.3])
+    return np.concatenate([0.2 * groove, R[:, 2]])
+
+
+@pytest.mark.parametrize("name", ["ur5_edge", "ur5_cone_groove"])
+def test_task_contact_follows_the_plant_along_a_moving_trajectory(name, tasks, modules,
+                                                                  tmp_path):
+    """The task's generated ``contact`` against the Pinocchio plant of its physics (the task's
+    vertices on ``ContactPlant``: the edge's two points on the world plane; the cone's two axis
+    points each on two planes containing the groove direction, which allow exactly the turn
+    about the axis and the slide along the groove) along 0.5 s of the plant's own motion from
+    the reference configuration (tau = h, start twist ``_start_twist``, Baumgarte-held): N and
+    T span the plant's spaces and T_dot_beta equals the plant's constraint term at every 10 ms
+    (exact algebra: 1e-9 absolute, m/s^2 and rad/s^2, on |T_dot_beta| ~ 1). The former model
+    of the task (``_former_model``), generated the same way, is off by more than 0.05 m/s^2
+    (median) on the same trajectory."""
+    task, module = tasks[name], modules[name]
+    robot = task.robot
+    model = robot.model
+    q0 = reference_configuration(model, robot.frame_id)
+    oMf0 = _frame(robot, q0)
+    if name == "ur5_edge":  # the plane normal is the tool's z at the start, the edge in it
+        assert np.abs(task.contact.normals - oMf0.rotation[:, 2]).max() < 1e-15
+        assert abs(oMf0.rotation[:, 0] @ task.contact.normals[0]) < 1e-15
+    plant = ContactPlant(model, robot.frame, vertices_of(task), State(q0, np.zeros(6)))
+    _, T0, _, J0 = _plant_contact(plant, robot.frame_id, State(q0, np.zeros(6)))
+    theta0 = _start_twist(name, oMf0)
+    beta0 = np.linalg.lstsq(T0, theta0, rcond=None)[0]
+    assert rel_err(T0 @ beta0, theta0) < 1e-12  # a motion the contact allows
+    data = model.createData()
+    run = simulate(plant, lambda t, x: pin.nonLinearEffects(model, data, x.q, x.v),
+                   State(q0, np.linalg.solve(J0, theta0)), 1e-3, 0.5)
+    former = dataclasses.replace(task, name=f"{name}_former",
+                                 contact=_former_model(name, task, oMf0), functions=("contact",))
+    former_module = load(generate(former, tmp_path / former.name))
+    worst_tdb = worst_span = 0.0
+    former_tdb = []
+    for k in range(0, len(run.t), 10):
+        x = State(run.q[k], run.v[k])
+        N, T, Tdb, _ = _plant_contact(plant, robot.frame_id, x)
+        out = module["contact"](q=x.q, q_dot=x.v, v_e=np.zeros(6))
+        Ng, Tg = out["N"].reshape(6, -1), out["T"].reshape(6, -1)
+        worst_tdb = max(worst_tdb, float(np.linalg.norm(out["T_dot_beta"] - Tdb)))
+        worst_span = max(worst_span, float(np.linalg.norm(Ng.T @ T)) / np.linalg.norm(Ng),
+                         float(np.linalg.norm(Tg.T @ N)) / np.linalg.norm(Tg))
+        old = former_module["contact"](q=x.q, q_dot=x.v, v_e=np.zeros(6))
+        former_tdb.append(float(np.linalg.norm(old["T_dot_beta"] - Tdb)))
+    oMf = _frame(robot, run.q[-1])
+    turned = float(np.linalg.norm(pin.log3(oMf0.rotation.T @ oMf.rotation)))
+    slid = float(np.linalg.norm(oMf.translation - oMf0.translation))
+    rolled = float(np.arccos(oMf.rotation[:, 2] @ oMf0.rotation[:, 2]))  # the tool's z turned
+    if name == "ur5_edge":
+        assert rolled > 0.3 and slid > 0.04
+    else:  # the cone's axis keeps its direction
+        assert rolled < 1e-9 and turned > 0.3 and slid > 0.04
+    record_error(name, "T_dot_beta vs plant (moving)", worst_tdb, len(former_tdb))
+    record_error(name, "N, T span vs plant (moving)", worst_span, len(former_tdb))
+    record_error(name, "former model: median T_dot_beta error (m/s^2)",
+                 float(np.median(former_tdb)), len(former_tdb))
+    assert worst_tdb <= 1e-9 and worst_span <= 1e-9
+    assert np.median(former_tdb) > 0.05
 
 
 # --- contact dynamics against the plant -------------------------------------------------------
