@@ -3,8 +3,9 @@
 Hand-written because CasADi's symbolic ``solve``/``inv`` expand into cofactor or QR graphs that
 neither guard their pivots nor exploit symmetry; here every solve with a symmetric positive
 definite matrix is a Cholesky factorisation A = L L^T followed by two triangular solves, with
-the smallest relative pivot returned so that the generated wrapper can report ill-conditioning
-(status SINGULAR) instead of emitting Inf/NaN. Pivots are clamped to a tiny positive value so
+the smallest pivot over the largest diagonal entry returned so that the generated wrapper can
+report ill-conditioning (status SINGULAR, or the degraded NEAR_SINGULAR) instead of emitting
+Inf/NaN or a wild command. Pivots are clamped to a tiny positive value so
 that every output stays finite even then.
 
 Also here: a Householder complement (an orthonormal basis of null(X^T), used for reciprocal
@@ -20,9 +21,19 @@ from hybridgen.runtime.core.contract import PIVOT_FLOOR
 
 class Cholesky:
     """A = L L^T of a symmetric positive definite n x n SX matrix (only the lower triangle of A
-    is read). ``pivot_ratio`` = min_k d_k / |A_kk| over the pivots d_k = L_kk^2, in (0, 1] for
-    an SPD matrix; it tends to 0 as A approaches singularity (relative to its own diagonal) and
-    is <= 0 for an indefinite or negative matrix."""
+    is read). ``pivot_ratio`` = min_k d_k / max_j |A_jj| over the pivots d_k = L_kk^2: in
+    (0, 1] for an SPD matrix, <= 0 for an indefinite or negative one.
+
+    Scale-aware (docs/safety.md): each pivot is measured against the largest diagonal entry,
+    not its own. The former min_k d_k / |A_kk| is invariant under a diagonal scaling of A, so
+    it cannot see a singular direction that lines up with a coordinate axis (d_k and A_kk then
+    shrink together: the UR5 at its wrist singularity + 1e-9 rad gave 0.10 with |tau| =
+    1.2e9 N m). Bounds: every pivot is a Schur complement, d_k >= lambda_min(A), and
+    max_j A_jj <= lambda_max(A), so ratio >= 1 / cond(A): the guard fires only on a matrix
+    whose condition number exceeds 1 / threshold; and ratio <= n min_k d_k / lambda_max(A)
+    (max_j A_jj >= lambda_max / n), where min_k d_k is within a small factor of lambda_min
+    for the matrices here. It is not invariant under a change of units of A's rows (m vs rad);
+    docs/safety.md measures how small it gets on the committed tasks."""
 
     def __init__(self, A: cs.SX):
         n = A.shape[0]
@@ -30,10 +41,14 @@ class Cholesky:
             raise ValueError(f"Cholesky: square matrix expected, got {A.shape}")
         self.n = n
         L = cs.SX.zeros(n, n)
+        scale = cs.fabs(A[0, 0])
+        for k in range(1, n):
+            scale = cs.fmax(scale, cs.fabs(A[k, k]))
+        scale = cs.fmax(scale, PIVOT_FLOOR)
         ratios = []
         for k in range(n):
             d = A[k, k] - sum((L[k, j] ** 2 for j in range(k)), cs.SX(0))
-            ratios.append(d / cs.fmax(cs.fabs(A[k, k]), PIVOT_FLOOR))
+            ratios.append(d / scale)
             lkk = cs.sqrt(cs.fmax(d, PIVOT_FLOOR))
             L[k, k] = lkk
             for i in range(k + 1, n):
@@ -83,7 +98,16 @@ def min_ratio(*ratios: cs.SX) -> cs.SX:
 
 
 def householder_complement(X: cs.SX) -> cs.SX:
-    """An orthonormal basis (6 x (n - m)) of null(X^T) for a full-column-rank n x m X.
+    """An orthonormal basis (6 x (n - m)) of null(X^T) for a full-column-rank n x m X
+    (``householder_complement_with_ratio`` without the ratio)."""
+    return householder_complement_with_ratio(X)[0]
+
+
+def householder_complement_with_ratio(X: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(Q2, ratio): an orthonormal basis (6 x (n - m)) of null(X^T) for a full-column-rank
+    n x m X, and its rank measure min_k R_kk^2 / max_j |X_j|^2 (the squared diagonal of R
+    over the largest squared column norm: the Cholesky pivot ratio of X^T X, the same
+    scale-aware measure as ``Cholesky.pivot_ratio``; 0 for a rank-deficient X).
 
     Householder QR of X without column pivoting (backward stable for full column rank); the
     reflector signs follow the pivot's sign to avoid cancellation. The last n - m columns of
@@ -92,9 +116,11 @@ def householder_complement(X: cs.SX) -> cs.SX:
     n, m = X.shape
     R = cs.SX(X)
     reflectors = []
+    pivots = []
     for k in range(m):
         x = R[k:, k]
         alpha = cs.norm_2(x)
+        pivots.append(cs.dot(x, x))
         sign = cs.if_else(x[0] >= 0, 1, -1)
         v = cs.SX(x)
         v[0] = x[0] + sign * alpha
@@ -106,7 +132,11 @@ def householder_complement(X: cs.SX) -> cs.SX:
         Q2[m + c, c] = 1
     for k, v, vv in reversed(reflectors):
         Q2[k:, :] = Q2[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Q2[k:, :])) * (2 / vv)
-    return Q2
+    scale = cs.SX(PIVOT_FLOOR)
+    for j in range(m):
+        scale = cs.fmax(scale, cs.dot(X[:, j], X[:, j]))
+    return Q2, min_ratio(*pivots) / scale
 
 
-__all__ = ["Cholesky", "householder_complement", "min_ratio"]
+__all__ = ["Cholesky", "householder_complement", "householder_complement_with_ratio",
+           "min_ratio"]

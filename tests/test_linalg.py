@@ -58,3 +58,28 @@ def test_householder_complement_is_orthonormal_null_space(m):
         assert Q2.shape == (6, 6 - m)
         assert np.abs(X.T @ Q2).max() < 1e-13 * np.linalg.norm(X)
         assert np.abs(Q2.T @ Q2 - np.eye(6 - m)).max() < 1e-13
+
+
+def test_pivot_ratio_sees_an_axis_aligned_singular_direction():
+    """diag(1, 1e-20) and a matrix whose singular direction lines up with axis 2: the former
+    min_k d_k / A_kk gave 1 (d_k and A_kk shrink together); min_k d_k / max_j A_jj gives the
+    ratio of the scales, 1e-20, below the SINGULAR threshold."""
+    f = _evaluate(lambda A: (Cholesky(A).pivot_ratio,), (3, 3))
+    assert np.array(f(np.diag([1.0, 1e-20, 2.0]))).item() == pytest.approx(5e-21)
+    A = np.array([[4.0, 1.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1e-18]])
+    assert np.array(f(A)).item() == pytest.approx(2.5e-19)
+
+
+@pytest.mark.parametrize("n", [2, 6, 9])
+def test_pivot_ratio_bounds_the_condition_number(n):
+    """1 / cond(A) <= ratio for SPD A of condition 1e2 .. 1e14 (every pivot d_k >= lambda_min,
+    max_j A_jj <= lambda_max), and the ratio within 1e3 n of 1 / cond on these random matrices
+    (ratio <= n min_k d_k / lambda_max, min_k d_k close to lambda_min)."""
+    f = _evaluate(lambda A: (Cholesky(A).pivot_ratio,), (n, n))
+    rng = np.random.default_rng(n)
+    for cond in (1e2, 1e6, 1e10, 1e14):
+        for _ in range(10):
+            A = random_spd(rng, n, cond=cond)
+            ratio = np.array(f(A)).item()
+            true = np.linalg.cond(A)
+            assert 1 / true * (1 - 1e-6) <= ratio <= 1e3 * n / true

@@ -8,12 +8,26 @@ them back from the manifest, and tests/test_contract.py fails if any copy drifts
 Pure Python (no numpy, casadi or sympy), so that the runtime core and an embedder's tooling can
 import it without the derivation stack.
 
-Status codes: 0 success; negative: refused, every output zero; positive: usable but degraded
-(the outputs are kept, finite, and a documented limit acted). One positive code is defined:
-+1 NOT_CONVERGED, returned by a function with a ``converged`` output when its fixed-iteration
-solve did not reach its tolerance (the outputs are its last iterate). A caller must treat any
-positive code as "usable with care" and log it; a refusal (negative) always takes precedence
-over a degraded code.
+Status codes: 0 success; negative: refused, every output zero except ``tau_safe`` (below);
+positive: usable but degraded (the outputs are kept, finite, and a documented limit acted):
++1 NOT_CONVERGED (a fixed-iteration solve did not reach its tolerance; the outputs are its last
+iterate), +2 NEAR_SINGULAR (the scale-aware pivot ratio is below NEAR_SINGULAR_THRESHOLD but
+not below SINGULAR_THRESHOLD: the outputs are the law's, ill-conditioned), +3 SATURATED (a
+torque command was clipped to its effort or rate limit; the law's value is in
+``<port>_unsaturated``). A caller must treat any positive code as "usable with care" and log
+it.
+
+Ordering when several apply (docs/safety.md): the first refusal in the check order decides (a
+refusal always takes precedence over a degraded code); among degraded codes the largest wins
+(SATURATED > NEAR_SINGULAR > NOT_CONVERGED), which is also the batch rule ("most negative,
+else the largest"). Each degraded condition stays readable from its own output: ``converged``,
+``pivot_ratio`` against NEAR_SINGULAR_THRESHOLD, ``tau`` against ``tau_unsaturated``.
+
+Safe torque: a torque-producing function (one with a ``saturate`` output) also has the output
+``tau_safe`` = g(q) - D q_dot (gravity compensation and joint damping, derived per task). It is
+the one output a refusal does not zero: whenever q and q_dot are finite it holds the safe
+torque, computed by a second small kernel of (q, q_dot) on a refusal; it is zero only where q
+or q_dot is not finite (NONFINITE_INPUT on those) or a pointer is NULL.
 """
 
 from __future__ import annotations
@@ -40,11 +54,25 @@ class Status:
 
 # Thresholds, written into the generated C as literals (repr of the float, exact round trip).
 PIVOT_THRESHOLD = 1e-12
-"""Smallest relative Cholesky pivot (pivot / diagonal entry) accepted: below it a function with
-a pivot guard returns SINGULAR."""
+"""Smallest LDL^T pivot of an ``spd`` / ``identity_plus_spd`` input accepted, relative to its
+own diagonal entry (d_j >= 1e-12 a_jj)."""
+SINGULAR_THRESHOLD = 1e-12
+"""Smallest scale-aware pivot ratio accepted (derive/linalg.py: min_k d_k / max_j |A_jj| over
+every factorised matrix): below it a function with a ``pivot`` output returns SINGULAR. The
+issue's near-singular states give 3.3e-21 (UR5 at the wrist singularity + 1e-9 rad) and
+2.2e-24 (Panda at q = 1e-12); 1000 uniform random configurations give >= 1.7e-11 (UR5),
+3.2e-8 (Jaco), 2.1e-5 (Panda) (docs/safety.md)."""
+NEAR_SINGULAR_THRESHOLD = 1e-6
+"""Below it (and not below SINGULAR_THRESHOLD) a function with a ``pivot`` output returns the
+degraded NEAR_SINGULAR, outputs kept: the torque amplification grows like 1/sqrt(ratio), so
+1e-6 marks a thousandfold amplification over a well-conditioned state; the committed
+scenarios stay above it (docs/safety.md gives each one's minimum)."""
 PIVOT_FLOOR = 1e-300
 """Pivots are clamped to this positive value inside the factorisations, so that the outputs
 stay finite while the guard decides."""
+UNIT_NORM_TOLERANCE = 1e-6
+"""|c^2 + s^2 - 1| accepted for the (cos, sin) pair of a continuous joint in q before the safe
+torque is computed from it on a refusal (tau_safe stays zero otherwise)."""
 SYMMETRY_TOLERANCE = 1e-9
 """Relative tolerance per entry pair, |a_ij - a_ji| <= tol (|a_ij| + |a_ji|), for inputs that
 must be symmetric."""
@@ -58,7 +86,8 @@ STATUSES: tuple[Status, ...] = (
     Status(-4, "EVAL_FAILED", "the CasADi kernel returned an error; outputs are zero (never "
                               "returned by the SX kernels generated here, whose only return "
                               "is 0: kept for kernels that can fail)"),
-    Status(-5, "SINGULAR", f"a Cholesky pivot ratio is below {PIVOT_THRESHOLD!r} (singular "
+    Status(-5, "SINGULAR", f"the pivot ratio (smallest Cholesky pivot over the largest "
+                           f"diagonal entry) is below {SINGULAR_THRESHOLD!r} (singular "
                            "configuration or ill-conditioned input); outputs are zero"),
     Status(-6, "INVALID_INPUT", f"an input that must be symmetric is not (relative "
                                 f"{SYMMETRY_TOLERANCE!r} per entry pair), one that must be "
@@ -68,6 +97,11 @@ STATUSES: tuple[Status, ...] = (
     Status(1, "NOT_CONVERGED", "degraded: the fixed-iteration solve did not reach its "
                                "tolerance; outputs are the last iterate, finite, and usable "
                                "with care"),
+    Status(2, "NEAR_SINGULAR", f"degraded: the pivot ratio is below "
+                               f"{NEAR_SINGULAR_THRESHOLD!r} (near a singular configuration); "
+                               "outputs kept, ill-conditioned: use with care"),
+    Status(3, "SATURATED", "degraded: a torque command was clipped to its effort (or rate) "
+                           "limit; outputs kept, the law's value in <port>_unsaturated"),
 )
 STATUS_BY_LABEL = {s.label: s for s in STATUSES}
 STATUS_BY_CODE = {s.code: s for s in STATUSES}
@@ -78,8 +112,9 @@ class Check:
     """A check the generated wrapper applies to a port of a given kind, in the order of
     ``CHECKS``: every input is checked for finiteness first, then each input check, then the
     kernel runs, then each output guard, then every output is checked for finiteness, and last
-    each degraded flag (``converged``), whose status is positive: the outputs are kept. Every
-    refusal (negative status, outputs zero) therefore takes precedence over a degraded code."""
+    each degraded check (``near_singular``, ``converged``, ``saturate``), whose status is
+    positive: the outputs are kept, and the largest degraded code wins. Every refusal (negative
+    status, outputs zero but ``tau_safe``) therefore takes precedence over a degraded code."""
 
     name: str  # what a Port lists in ``checks``
     applies_to: str  # "input" or "output"
@@ -99,17 +134,27 @@ CHECKS: tuple[Check, ...] = (
           "square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= "
           f"{PIVOT_THRESHOLD!r} (1 + k_jj) (I + K positive definite; K = 0 passes)"),
     Check("pivot", "output", "SINGULAR",
-          f"the scalar output is >= {PIVOT_THRESHOLD!r} (the smallest relative pivot)"),
+          f"the scalar output is not < {SINGULAR_THRESHOLD!r} (the smallest Cholesky pivot "
+          "over the largest diagonal entry; NaN, from an overflow, is the finite check's)"),
     Check("finite_output", "output", "NONFINITE_OUTPUT", "every entry of every output is "
                                                          "finite"),
+    Check("near_singular", "output", "NEAR_SINGULAR",
+          f"the pivot output is >= {NEAR_SINGULAR_THRESHOLD!r}; else the outputs are kept "
+          "(degraded)"),
     Check("converged", "output", "NOT_CONVERGED",
           "the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the "
-          "outputs are kept (checked last)"),
+          "outputs are kept (degraded)"),
+    Check("saturate", "output", "SATURATED",
+          "each entry within its effort limit (and, with a torque_rate_limit, within "
+          "rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, "
+          "the outputs kept (degraded; checked last)"),
 )
 CHECK_BY_NAME = {c.name: c for c in CHECKS}
 PORT_CHECKS = {"input": ("symmetric", "positive", "spd", "identity_plus_spd"),
-               "output": ("pivot", "converged")}
-"""The checks a Port may declare (``finite`` and ``finite_output`` apply to every port)."""
+               "output": ("pivot", "converged", "saturate", "safe")}
+"""The checks a Port may declare (``finite`` and ``finite_output`` apply to every port;
+``near_singular`` to every ``pivot`` output). ``safe`` marks ``tau_safe``, the output a refusal
+keeps (module docstring); it is not a check that can fail."""
 
 
 def manifest_entry() -> dict[str, object]:
@@ -118,14 +163,20 @@ def manifest_entry() -> dict[str, object]:
         "status_codes": {str(s.code): s.label for s in STATUSES},
         "status_meaning": {s.label: s.meaning for s in STATUSES},
         "tolerances": {"pivot_threshold": PIVOT_THRESHOLD, "pivot_floor": PIVOT_FLOOR,
+                       "singular_threshold": SINGULAR_THRESHOLD,
+                       "near_singular_threshold": NEAR_SINGULAR_THRESHOLD,
+                       "unit_norm_tolerance": UNIT_NORM_TOLERANCE,
                        "symmetry_tolerance": SYMMETRY_TOLERANCE},
+        "degraded_order": "the largest degraded code wins; any refusal first",
+        "kept_on_refusal": ["tau_safe"],
         "checks": {c.name: {"applies_to": c.applies_to, "status": c.status, "rule": c.rule}
                    for c in CHECKS},
     }
 
 
 __all__ = [
-    "CHECKS", "CHECK_BY_NAME", "PIVOT_FLOOR", "PIVOT_THRESHOLD", "PORT_CHECKS", "STATUSES",
+    "CHECKS", "CHECK_BY_NAME", "NEAR_SINGULAR_THRESHOLD", "PIVOT_FLOOR", "PIVOT_THRESHOLD",
+    "PORT_CHECKS", "SINGULAR_THRESHOLD", "STATUSES", "UNIT_NORM_TOLERANCE",
     "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "Check", "Status",
     "manifest_entry",
 ]
