@@ -46,9 +46,13 @@ class Port:
     K_P, K_V) and ``identity_plus_spd`` (a square K, symmetric with I + K positive definite:
     force gains K_F, for which (I + K_F) e = 0 must force e = 0; K_F = 0 passes); outputs
     ``pivot`` (the smallest relative pivot: below the threshold the call returns
-    STATUS_SINGULAR) and ``converged`` (a scalar, 1 when a fixed-iteration solve reached its
-    tolerance: otherwise the call returns the positive STATUS_NOT_CONVERGED and keeps the
-    outputs).
+    STATUS_SINGULAR, below the near-singular one the positive STATUS_NEAR_SINGULAR),
+    ``converged`` (a scalar, 1 when a fixed-iteration solve reached its tolerance: otherwise
+    the call returns the positive STATUS_NOT_CONVERGED and keeps the outputs), ``saturate`` (a
+    joint torque command: the wrapper clips entry k to +-``limits[k]`` (inf: none) and, where
+    ``rate_limit`` is set, to tau_prev +- rate_limit dt, returning the positive
+    STATUS_SATURATED when it clipped; the function also outputs ``<name>_unsaturated``) and
+    ``safe`` (``tau_safe``, the output a refusal keeps; docs/safety.md).
     """
 
     unit: str
@@ -57,6 +61,8 @@ class Port:
     description: str
     frame: str = ""
     checks: tuple[str, ...] = ()
+    limits: tuple[float, ...] = ()  # a saturate output: per entry, +-limits[k] (inf: none)
+    rate_limit: float | None = None  # a saturate output: |tau - tau_prev| <= rate_limit dt
 
     def __post_init__(self) -> None:
         for name in ("unit", "description", "frame"):
@@ -91,6 +97,14 @@ class Port:
     @property
     def converged(self) -> bool:
         return "converged" in self.checks
+
+    @property
+    def saturate(self) -> bool:
+        return "saturate" in self.checks
+
+    @property
+    def safe(self) -> bool:
+        return "safe" in self.checks
 
 
 @dataclass(frozen=True)
@@ -145,8 +159,25 @@ class Signature:
             if check in port.checks and expr.numel() != 1:
                 raise ValueError(f"{self.name}: {check} output '{name}' must be a scalar, "
                                  f"got {expr.size1()} x {expr.size2()}")
+        if port.saturate:
+            if len(port.limits) != expr.numel() or any(not x > 0 for x in port.limits):
+                raise ValueError(f"{self.name}: saturate output '{name}' needs one positive "
+                                 f"limit per entry ({expr.numel()}), got {port.limits}")
+            if port.rate_limit is not None and not all(
+                    self.has_input(n) for n in ("tau_prev", "dt")):
+                raise ValueError(f"{self.name}: a rate-limited output '{name}' needs the "
+                                 "inputs 'tau_prev' and 'dt'")
+        if port.safe:
+            others = [x for n, x in self._inputs.items() if n not in ("q", "q_dot")]
+            if (not (self.has_input("q") and self.has_input("q_dot"))
+                    or any(cs.depends_on(expr, x) for x in others)):
+                raise ValueError(f"{self.name}: the safe output '{name}' must depend on the "
+                                 "inputs q and q_dot only")
         self._document(name, port, "output")
         self._outputs[name] = cs.densify(expr)
+
+    def has_input(self, name: str) -> bool:
+        return name in self._inputs
 
     def function(self) -> Derived:
         fn = cs.Function(self.name, list(self._inputs.values()), list(self._outputs.values()),

@@ -27,12 +27,14 @@ computed) and return ``Derived(fn, ports)``; ``DERIVATIONS`` lists them for the 
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import casadi as cs
 import numpy as np
+import pinocchio as pin
 
 from .linalg import Cholesky, min_ratio
 from .models import JointInfo, Robot
@@ -433,6 +435,74 @@ PORT_Y = Port("(N m|N)/kg, (N m|N)/(kg m), (N m|N)/(kg m^2) for the columns m, m
               "each body", "Y(q, q̇, q̈)", "τ = Y π", "joint-torque regressor over the 10 "
               "dynamic parameters per body (m, m c, I about the joint frame origin)",
               frame="parameters in each body's joint frame")
+
+
+# --- torque commands: saturation and the safe torque (docs/safety.md) ------------------------
+
+DEFAULT_DAMPING_RATE = 20.0
+"""1/s: the default joint damping of tau_safe, D_i = 20/s * M_ii(q_neutral), a velocity time
+constant of about 50 ms per joint (D_i / M_ii; M_ii varies by a factor of a few with q), far
+from the sampled damper's stability limit D dt / M < 2 at 1 kHz (0.02)."""
+
+PORT_TAU_PREV = Port("N m|N", "τ_prev", "|τ − τ_prev| ≤ r Δt (torque_rate_limit r)",
+                     "the torque command of the previous tick (rate limit)")
+PORT_DT_RATE = Port("s", "Δt", "|τ − τ_prev| ≤ r Δt", "sample time of the control loop",
+                    checks=("positive",))
+PORT_TAU_UNSATURATED = Port("N m|N", "τ", "the law's torque before saturation",
+                            "the torque command before the effort (and rate) limits")
+PORT_TAU_SAFE = Port("N m|N", "τ_safe", "τ_safe = g(q) − D q̇",
+                     "safe torque: gravity compensation and joint damping; kept (the only "
+                     "output) when the call is refused and q, q_dot are valid",
+                     checks=("safe",))
+
+
+def effort_limits(task: Task) -> tuple[float, ...]:
+    """Per velocity index, the effort limit of each joint: the task's [robot] effort_limits,
+    else the URDF's (0 or missing: none, inf)."""
+    robot = task.robot
+    override = dict(task.effort_limits)
+    limits = []
+    for joint in robot.joints:
+        urdf = float(robot.model.effortLimit[joint.idx_v])
+        limits.append(override.get(joint.name, urdf if urdf > 0 else float("inf")))
+    return tuple(limits)
+
+
+def joint_damping(task: Task) -> tuple[float, ...]:
+    """Per velocity index, D_i of tau_safe: the task's [robot] damping (one number, or per
+    joint), else DEFAULT_DAMPING_RATE * M_ii at the neutral configuration."""
+    robot = task.robot
+    M = pin.crba(robot.model, robot.model.createData(), pin.neutral(robot.model))
+    default = [DEFAULT_DAMPING_RATE * float(M[j.idx_v, j.idx_v]) for j in robot.joints]
+    if isinstance(task.damping, float):
+        return tuple(task.damping for _ in robot.joints)
+    given = dict(task.damping or ())
+    return tuple(given.get(j.name, d) for j, d in zip(robot.joints, default, strict=True))
+
+
+def safe_torque(robot: Robot, q: cs.SX, q_dot: cs.SX, damping: tuple[float, ...]) -> cs.SX:
+    """tau_safe = g(q) - D q_dot (gravity compensation with joint damping)."""
+    g = SymbolicRobot(robot, q).rnea(cs.SX.zeros(robot.nv), None, gravity=True)
+    return g - cs.SX(np.array(damping)) * q_dot
+
+
+def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.SX, port: Port
+                   ) -> None:
+    """Declare a joint torque command ``tau`` (checked ``saturate`` against the task's effort
+    limits and, with a torque_rate_limit, the inputs ``tau_prev`` and ``dt``), then
+    ``tau_unsaturated`` (the same expression: the wrapper clips ``tau`` only) and
+    ``tau_safe`` = g(q) - D q_dot, the output a refusal keeps (docs/safety.md)."""
+    nv = task.robot.nv
+    if task.torque_rate_limit is not None:
+        if not sig.has_input("tau_prev"):
+            sig.input("tau_prev", nv, PORT_TAU_PREV)
+        if not sig.has_input("dt"):
+            sig.input("dt", 1, PORT_DT_RATE)
+    limited = dataclasses.replace(port, checks=port.checks + ("saturate",),
+                                  limits=effort_limits(task), rate_limit=task.torque_rate_limit)
+    sig.output("tau", tau, limited)
+    sig.output("tau_unsaturated", tau, PORT_TAU_UNSATURATED)
+    sig.output("tau_safe", safe_torque(task.robot, q, q_dot, joint_damping(task)), PORT_TAU_SAFE)
 
 
 def build_dynamics(robot: Robot) -> Derived:

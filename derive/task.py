@@ -12,6 +12,12 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     lock = ["panda_finger_joint1"]     # optional: joints removed from the model ...
     lock_positions = { panda_finger_joint1 = [0.02] }   # ... at these positions (default neutral)
 
+    effort_limits = { panda_joint1 = 50.0 }   # optional: N m|N per joint, overriding the URDF's
+    damping = 2.0                      # optional: D of tau_safe = g(q) - D q_dot, N m s/rad|N s/m,
+                                       #   one number or { joint = value } (default: 20/s M_ii)
+    torque_rate_limit = 1000.0         # optional: N m/s|N/s; adds the inputs tau_prev and dt to
+                                       #   every torque command (libfranka: 1000 N m/s)
+
     [robot.payload]                    # optional: rigid body held by the operational frame
     mass = 0.4                         # kg
     com = [0.0, 0.0, 0.1]              # m, operational-frame coordinates
@@ -70,7 +76,8 @@ from .surfaces import SurfaceError, SurfaceSpec, parse_surface
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 _TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "environment",
              "codegen"}
-_ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload"}
+_ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload",
+               "effort_limits", "damping", "torque_rate_limit"}
 _PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
 
@@ -93,6 +100,9 @@ class Task:
     grasp: GraspSpec | None = None
     environment: EnvironmentSpec | None = None
     path: str = ""
+    effort_limits: tuple[tuple[str, float], ...] = ()  # (joint, N m|N): overrides the URDF
+    damping: float | tuple[tuple[str, float], ...] | None = None  # D of tau_safe; None: default
+    torque_rate_limit: float | None = None  # N m/s|N/s; None: no rate limit
 
     @property
     def functions_field(self) -> str:
@@ -157,6 +167,57 @@ def _payload(table: Any, path: Path) -> Payload:
         raise TaskError(f"{path}: robot.{exc}") from exc
 
 
+def _number(value: Any, what: str, path: Path) -> float:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        raise TaskError(f"{path}: field '{what}' must be a number, got {value!r}")
+    return float(value)
+
+
+def _per_joint(value: Any, what: str, robot: Robot, path: Path, positive: bool
+               ) -> tuple[tuple[str, float], ...]:
+    """{joint = number} of actuated joints of the model (locked ones are gone), each > 0
+    (``positive``, inf allowed: no limit) or >= 0."""
+    if not isinstance(value, dict):
+        raise TaskError(f"{path}: field '{what}' must be a table {{joint = value}}")
+    names = [j.name for j in robot.joints]
+    result = []
+    for joint, x in value.items():
+        if joint not in names:
+            raise TaskError(f"{path}: field '{what}.{joint}': no actuated joint '{joint}' "
+                            f"(joints: {names})")
+        number = _number(x, f"{what}.{joint}", path)
+        if not (number > 0 if positive else number >= 0) or number != number:
+            raise TaskError(f"{path}: field '{what}.{joint}' must be "
+                            f"{'> 0' if positive else '>= 0'}, got {x!r}")
+        result.append((joint, number))
+    return tuple(result)
+
+
+def _saturation(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, Any]:
+    """The [robot] keys of the torque commands: effort_limits, damping, torque_rate_limit."""
+    result: dict[str, Any] = {}
+    if "effort_limits" in table:
+        result["effort_limits"] = _per_joint(table["effort_limits"], "robot.effort_limits",
+                                             robot, path, positive=True)
+    if "damping" in table:
+        value = table["damping"]
+        if isinstance(value, dict):
+            result["damping"] = _per_joint(value, "robot.damping", robot, path, positive=False)
+        else:
+            number = _number(value, "robot.damping", path)
+            if not 0 <= number < float("inf"):
+                raise TaskError(f"{path}: field 'robot.damping' must be >= 0 and finite, "
+                                f"got {value!r}")
+            result["damping"] = number
+    if "torque_rate_limit" in table:
+        number = _number(table["torque_rate_limit"], "robot.torque_rate_limit", path)
+        if not 0 < number < float("inf"):
+            raise TaskError(f"{path}: field 'robot.torque_rate_limit' must be > 0 and finite, "
+                            f"got {table['torque_rate_limit']!r}")
+        result["torque_rate_limit"] = number
+    return result
+
+
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file; builds the robot model (Pinocchio) on the way. The
     function list is checked against the derivations by ``schemes.check_task``."""
@@ -202,6 +263,7 @@ def load_task(path: str | Path) -> Task:
         robot = load_urdf(urdf_path, frame, lock, lock_positions, payload)
     except ModelError as exc:
         raise TaskError(f"{path}: robot: {exc}") from exc
+    saturation = _saturation(robot_table, robot, path)
 
     contact = None
     if "contact" in data:
@@ -252,6 +314,7 @@ def load_task(path: str | Path) -> Task:
         grasp=grasp,
         environment=environment,
         path=str(path),
+        **saturation,
     )
 
 

@@ -36,6 +36,7 @@ from ..robot import (
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
+    torque_command,
 )
 from ..surfaces import SPACES, SurfaceSpec, matrix_to_casadi, to_casadi
 
@@ -108,8 +109,8 @@ PORT_E_R = Port(_U, "e_r", "e_r = u_d − u, (16), 001", "u_d - u", frame="surfa
 PORT_E_F = Port("N, N m", "e_f", "e_f = λ_d − λ, (20), 001", "lambda_d - lambda",
                 frame="coordinates on the columns of B")
 PORT_TAU = Port("N m|N", "τ", "(24), 001", "joint torque command")
-PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
-                        "the factorized matrices", "smallest relative Cholesky pivot (J J^T, "
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
+                        "of the factorized matrices", "smallest relative Cholesky pivot (J J^T, "
                         "J_r^T J_r, B^T B); below the threshold the call returns "
                         "STATUS_SINGULAR", checks=("pivot",))
 
@@ -330,7 +331,7 @@ def build_cole_control(task: Task) -> Derived:
     z_next = z + dt * e_f
     tau = (cs.mtimes(M, cs.mtimes(H, u_ddot_d + k_v * e_rd + k_p * e_r)) + N_cal
            + cs.mtimes(pose.J.T, cs.mtimes(B, lambda_d + k_f * z_next)))
-    sig.output("tau", tau, PORT_TAU)
+    torque_command(sig, task, q, q_dot, tau, PORT_TAU)
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
     sig.output("lambda", lam, PORT_LAMBDA)

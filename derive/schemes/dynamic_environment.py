@@ -46,6 +46,7 @@ from ..robot import (
     SymbolicRobot,
     operational_space,
     rpy_from_rotation,
+    torque_command,
 )
 from ..surfaces import to_casadi
 
@@ -118,8 +119,8 @@ PORT_ENV_PARAMS = Port("per parameter (the task's environment.runtime)", "", "B_
 PORT_TAU_0 = Port("N m|N", "τ_0", "u = Jᵀ f + (1 − Jᵀ J̄ᵀ) τ_0", "null-space torque (acts only "
                   "for nv > 6)")
 PORT_TAU = Port("N m|N", "u", "(20)/(22), 003", "joint torque command")
-PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
-                        "the factorized matrices", "smallest relative Cholesky pivot (M, "
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
+                        "of the factorized matrices", "smallest relative Cholesky pivot (M, "
                         "J M^-1 J^T, T^T T, B_E, Y_A rule, K_Y); below the threshold the call "
                         "returns STATUS_SINGULAR", checks=("pivot",))
 
@@ -583,8 +584,9 @@ def build_force_control(task: Task) -> Derived:
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     env = environment_terms(spec, li.s, li.s_dot, li.params)
     cm = coupled_model(task, li.q, li.q_dot, env)
-    sig.output("tau", _torque(cm, cm.Q_times(lambda_A_ref, lambda_R_ref, a_K) - cm.m, tau_0),
-               PORT_TAU)
+    torque_command(sig, task, li.q, li.q_dot,
+                   _torque(cm, cm.Q_times(lambda_A_ref, lambda_R_ref, a_K) - cm.m, tau_0),
+                   PORT_TAU)
     if k:
         sig.output("a_K_ref", a_K, _s_port("a_K,ref", "(24), 003", "commanded s_K acceleration",
                                            "/s^2", frame="s_K"))
@@ -632,7 +634,7 @@ def build_motion_control(task: Task) -> Derived:
     cm = coupled_model(task, li.q, li.q_dot, env)
     Q_hat_x = (cs.mtimes(cm.Q_hat[:, :d], a_D) + cs.mtimes(cm.Q_hat[:, d:d + r], lambda_R_ref)
                + cs.mtimes(env.T_K, a_K))
-    sig.output("tau", _torque(cm, Q_hat_x - cm.m_hat, tau_0), PORT_TAU)
+    torque_command(sig, task, li.q, li.q_dot, _torque(cm, Q_hat_x - cm.m_hat, tau_0), PORT_TAU)
     sig.output("a_D_ref", a_D, _s_port("a_D,ref", "(26), 003", "commanded s_D acceleration",
                                        "/s^2", frame="s_D"))
     if k:

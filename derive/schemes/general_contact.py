@@ -28,7 +28,11 @@ import casadi as cs
 
 from ..contact import ContactSpec, contact_normals
 from ..errors import TaskError
-from ..linalg import Cholesky, householder_complement, min_ratio
+from ..linalg import (
+    Cholesky,
+    householder_complement_with_ratio,
+    min_ratio,
+)
 from ..ports import Derivation, Derived, Port, Signature
 from ..projections import (
     omega_f,
@@ -38,7 +42,15 @@ from ..projections import (
     omega_m_bar,
     omega_m_bar_general,
 )
-from ..robot import LWA, PORT_Q, PORT_Q_DOT, PORT_TAU_0, SymbolicRobot, operational_space
+from ..robot import (
+    LWA,
+    PORT_Q,
+    PORT_Q_DOT,
+    PORT_TAU_0,
+    SymbolicRobot,
+    operational_space,
+    torque_command,
+)
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -108,8 +120,8 @@ PORT_F_C = Port(_F, "f_c", "(20), 000", "contact force applied by the robot to t
                 "environment", frame=LWA)
 PORT_TAU_CMD = Port("N m|N", "τ", "τ = Jᵀ f + (1 − Jᵀ J̄ᵀ) τ_0, (21), 000",
                     "joint torque command")
-PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
-                        "the factorized matrices", "smallest relative Cholesky pivot; below "
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
+                        "of the factorized matrices", "smallest relative Cholesky pivot; below "
                         "the threshold the call returns STATUS_SINGULAR", checks=("pivot",))
 
 
@@ -117,12 +129,15 @@ PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_
 
 
 def build_complement(task: Task) -> Derived:
-    """complement(N[6 x r]) -> T[6 x (6 - r)]: an orthonormal basis of null(N^T), i.e. of the
-    reciprocal complement of range N (Householder QR), for N supplied at run time."""
+    """complement(N[6 x r]) -> (T[6 x (6 - r)], pivot_ratio): an orthonormal basis of null(N^T),
+    i.e. of the reciprocal complement of range N (Householder QR), for N supplied at run time;
+    pivot_ratio = min_k R_kk^2 / max_j |N_j|^2 (SINGULAR for an N that loses rank)."""
     r = _rank(task)
     sig = Signature("complement")
     N = sig.input("N", 6, r, PORT_N)
-    sig.output("T", householder_complement(N), PORT_T)
+    T, ratio = householder_complement_with_ratio(N)
+    sig.output("T", T, PORT_T)
+    sig.output("pivot_ratio", ratio, PORT_PIVOT_RATIO)
     return sig.function()
 
 
@@ -296,7 +311,7 @@ def build_decoupled_control(task: Task) -> Derived:
     f_c_cmd = f_c_u - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_c_u)))
     accel = theta_dot_prime_cmd + cs.mtimes(Phi_e, f_c_cmd) + Tdb + b_e
     f = osp.lambda_times(accel + osp.bias) + f_c_cmd
-    sig.output("tau", osp.torque(f, tau_0), PORT_TAU_CMD)
+    torque_command(sig, task, q, q_dot, osp.torque(f, tau_0), PORT_TAU_CMD)
     sig.output("f", f, PORT_F)
     sig.output("theta_dot_prime_cmd", theta_dot_prime_cmd,
                Port(_A, "θ̇'_comm", "(24), 000", "filtered motion command "

@@ -50,6 +50,7 @@ from ..robot import (
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
+    torque_command,
 )
 from ..spatial import skew
 from .constraint_surface import (
@@ -106,8 +107,8 @@ PORT_TAU = Port("N m|N", "τ", "τ = M q̈_w + N + Jᵀ f_c, (45), 001", "joint 
 PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ B (λ_d + k_f z⁺)) + s f_sq, "
                 "(39), (45), 001", "commanded fingertip forces on the object (3m)",
                 frame=_FINGERTIPS)
-PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
-                        "the factorized matrices", "smallest relative Cholesky pivot (G G^T, "
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
+                        "of the factorized matrices", "smallest relative Cholesky pivot (G G^T, "
                         "J J^T, J_r^T J_r, B^T B); below the threshold the call returns "
                         "STATUS_SINGULAR", checks=("pivot",))
 
@@ -263,7 +264,7 @@ def build_hand_control(task: Task) -> Derived:
     M = sym.crba()
     N = sym.rnea(q_dot, None, gravity=True, v=g.v)
     tau = cs.mtimes(M, q_ddot) + N + cs.mtimes(g.J.T, f_c)
-    sig.output("tau", tau, PORT_TAU)
+    torque_command(sig, task, q, q_dot, tau, PORT_TAU)
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
     sig.output("lambda", lam, PORT_LAMBDA)

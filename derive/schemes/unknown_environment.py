@@ -28,7 +28,15 @@ import casadi as cs
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..projections import special_basis
-from ..robot import LWA, PORT_Q, PORT_Q_DOT, PORT_TAU_0, SymbolicRobot, operational_space
+from ..robot import (
+    LWA,
+    PORT_Q,
+    PORT_Q_DOT,
+    PORT_TAU_0,
+    SymbolicRobot,
+    operational_space,
+    torque_command,
+)
 from .general_contact import PORT_PIVOT_RATIO, requires_contact
 
 if TYPE_CHECKING:
@@ -155,9 +163,9 @@ def build_unknown_env_control(task: Task) -> Derived:
     osp = operational_space(SymbolicRobot(robot, q), q_dot)
     T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
     f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
-    sig.output("tau", osp.torque(f_r, tau_0),
-               Port("N m|N", "τ", "τ = Jᵀ f^r + (1 − Jᵀ J̄ᵀ) τ_0, (13), 004",
-                    "joint torque command"))
+    torque_command(sig, task, q, q_dot, osp.torque(f_r, tau_0),
+                   Port("N m|N", "τ", "τ = Jᵀ f^r + (1 − Jᵀ J̄ᵀ) τ_0, (13), 004",
+                        "joint torque command"))
     sig.output("f_r", f_r, PORT_F_R)
     sig.output("Phi_r", osp.Lambda_inv, dataclasses.replace(PORT_PHI_R, checks=()))
     sig.output("b_r", -osp.bias, PORT_B_R)
