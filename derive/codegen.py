@@ -38,7 +38,14 @@ import casadi as cs
 import jinja2
 
 from hybridgen.runtime.core import contract
-from hybridgen.runtime.core.contract import PIVOT_THRESHOLD, STATUSES, SYMMETRY_TOLERANCE
+from hybridgen.runtime.core.contract import (
+    NEAR_SINGULAR_THRESHOLD,
+    PIVOT_THRESHOLD,
+    SINGULAR_THRESHOLD,
+    STATUSES,
+    SYMMETRY_TOLERANCE,
+    UNIT_NORM_TOLERANCE,
+)
 
 from . import c_text, stack_usage
 from . import environment as environment_table
@@ -82,6 +89,21 @@ class Registered:
     short: str
     ports: Mapping[str, Port]
     module: str
+    safe: cs.Function | None = None  # "<task>_<fn>_safe"(q, q_dot) -> tau_safe, for refusals
+
+
+def _safe_kernel(fn: cs.Function, ports: Mapping[str, Port]) -> cs.Function | None:
+    """The sub-kernel (q, q_dot) -> the ``safe`` output of ``fn`` (the same expression; it
+    depends on q and q_dot only, which Signature checked), evaluated by the wrapper on a
+    refusal so that ``tau_safe`` is filled even where the main kernel cannot run."""
+    safe = [k for k in range(fn.n_out()) if ports[fn.name_out(k)].safe]
+    if not safe:
+        return None
+    ins = fn.sx_in()
+    outs = fn.call(ins)
+    iq, iv = fn.index_in("q"), fn.index_in("q_dot")
+    return cs.Function(f"{fn.name()}_safe", [ins[iq], ins[iv]], [outs[safe[0]]],
+                       ["q", "q_dot"], [fn.name_out(safe[0])], {"cse": True})
 
 
 class CodegenContext:
@@ -111,7 +133,8 @@ class CodegenContext:
             f"{self.name}_{fn.name()}", ins, fn.call(ins), fn.name_in(), fn.name_out(),
             {"cse": True},
         )
-        self.functions.append(Registered(renamed, fn.name(), ports, module))
+        self.functions.append(Registered(renamed, fn.name(), ports, module,
+                                         _safe_kernel(renamed, ports)))
 
     # --- writing ----------------------------------------------------------------------------
 
@@ -147,6 +170,8 @@ class CodegenContext:
         )
         for reg in self.functions:
             gen.add(reg.fn)
+            if reg.safe is not None:
+                gen.add(reg.safe)
         with tempfile.TemporaryDirectory() as tmp:
             gen.generate(tmp + "/")
             c_code = Path(tmp, f"{self.name}.c").read_text()
@@ -186,7 +211,10 @@ class CodegenContext:
                 "description": port.description, "checks": ", ".join(port.checks),
                 "symmetric": port.symmetric, "positive": port.positive, "pivot": port.pivot,
                 "spd": port.spd, "identity_plus_spd": port.identity_plus_spd,
-                "converged": port.converged,
+                "converged": port.converged, "saturate": port.saturate, "safe": port.safe,
+                "limits": [_c_limit(None if x == float("inf") else x, "INFINITY")
+                           for x in port.limits],
+                "rate_limit": None if port.rate_limit is None else repr(port.rate_limit),
             })
         return result
 
@@ -201,16 +229,27 @@ class CodegenContext:
             c_eval = f"{fn.name()}_eval"
             bytes_ = stack.bytes[c_eval] if stack is not None else None
             outputs = self._port_context(reg, False)
+            inputs = self._port_context(reg, True)
+            safe = reg.safe
+            kernels = [fn] + ([safe] if safe is not None else [])
             functions.append({
                 "name": reg.short, "c_name": fn.name(), "c_eval": c_eval, "module": reg.module,
                 "signature": f"({', '.join(fn.name_in())}) -> ({', '.join(fn.name_out())})",
-                "inputs": self._port_context(reg, True),
+                "inputs": inputs,
                 "outputs": outputs,
                 # a positive (degraded) status is possible: the batch returns the largest code
                 # where none is negative (the same rule; the loop is simpler where it is not)
-                "degrades": any(p["converged"] for p in outputs),
-                "sz_arg": int(fn.sz_arg()), "sz_res": int(fn.sz_res()),
-                "sz_iw": int(fn.sz_iw()), "sz_w": int(fn.sz_w()),
+                "degrades": any(p["converged"] or p["pivot"] or p["saturate"] for p in outputs),
+                "safe": None if safe is None else {
+                    "c_name": safe.name(),
+                    "output": next(p["name"] for p in outputs if p["safe"]),
+                    "q": next(p for p in inputs if p["name"] == "q"),
+                    "q_dot": next(p for p in inputs if p["name"] == "q_dot")},
+                # one workspace serves both kernels
+                "sz_arg": max(int(k.sz_arg()) for k in kernels),
+                "sz_res": max(int(k.sz_res()) for k in kernels),
+                "sz_iw": max(int(k.sz_iw()) for k in kernels),
+                "sz_w": max(int(k.sz_w()) for k in kernels),
                 "stack_text": f"<= {bytes_} bytes" if bytes_ is not None else "not measured",
             })
         ports = [p for f in functions for p in f["inputs"]]
@@ -218,6 +257,10 @@ class CodegenContext:
             "task": self.name, "TASK": self.name.upper(), "banner": self._comment_banner(),
             "functions": functions, "statuses": STATUSES, "checks": contract.CHECKS,
             "pivot_threshold": repr(PIVOT_THRESHOLD),
+            "singular_threshold": repr(SINGULAR_THRESHOLD),
+            "near_singular_threshold": repr(NEAR_SINGULAR_THRESHOLD),
+            "unit_norm_tolerance": repr(UNIT_NORM_TOLERANCE),
+            "uses_safe": any(f["safe"] is not None for f in functions),
             "symmetry_tolerance": repr(SYMMETRY_TOLERANCE),
             "uses_positive": any(p["positive"] for p in ports),
             "uses_symmetric": any(p["symmetric"] for p in ports),
@@ -248,6 +291,8 @@ class CodegenContext:
                 "description": port.description,
                 "frame": port.frame,
                 "checks": list(port.checks),
+                **({"limits": [x if x != float("inf") else None for x in port.limits],
+                    "rate_limit": port.rate_limit} if port.saturate else {}),
             }
             for name, sp, port in self._ports(reg, inputs)
         ]

@@ -12,7 +12,11 @@ between): inputs are validated and copied into one preallocated buffer laid out 
 Status (runtime/core/contract.py, read back from the manifest): a negative code raises
 (``InputError`` naming the input for NONFINITE_INPUT and INVALID_INPUT, ``StatusError``
 otherwise); 0 and a positive, degraded code (NOT_CONVERGED: a fixed-iteration solve did not
-reach its tolerance) return the outputs. The code is never hidden: after every call
+reach its tolerance; NEAR_SINGULAR: the pivot ratio is below the near-singular threshold;
+SATURATED: the torque command was clipped, the law's value in ``tau_unsaturated``) return the
+outputs. A refusal of a torque-producing function still carries the safe torque: the raised
+error's ``.kept`` is {"tau_safe": g(q) - D q_dot} (zeros where q or q_dot is invalid), ``{}``
+for other functions. The code is never hidden: after every call
 
     out = mod["fn"](**inputs)
     mod["fn"].last_status          # int: what the C returned (0 OK, > 0 degraded)
@@ -49,15 +53,20 @@ SPD_CHECKS = (("spd", 0.0, "must be symmetric positive definite"),
 
 class InputError(ValueError):
     """An input that does not match the manifest: the message names the input, the expected
-    shape and what arrived."""
+    shape and what arrived. ``.kept``: the outputs a refusal keeps (``tau_safe``), where the C
+    was called."""
+
+    kept: dict[str, np.ndarray] = {}
 
 
 class StatusError(RuntimeError):
-    """A generated function returned a negative status (``.status``)."""
+    """A generated function returned a negative status (``.status``); ``.kept`` holds the
+    outputs a refusal keeps (``{"tau_safe": ...}`` for a torque-producing function)."""
 
     def __init__(self, message: str, status: int):
         super().__init__(message)
         self.status = status
+        self.kept: dict[str, np.ndarray] = {}
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,16 @@ class PortLayout:
     @property
     def converged(self) -> bool:
         return "converged" in self.checks
+
+    @property
+    def safe(self) -> bool:
+        """The output a refusal keeps (``tau_safe``)."""
+        return "safe" in self.checks
+
+    @property
+    def saturate(self) -> bool:
+        """A torque command the wrapper clips to its limits (status SATURATED)."""
+        return "saturate" in self.checks
 
     def to_flat(self, value: np.ndarray) -> np.ndarray:
         """(…, *shape) -> (…, size), column-major within a sample."""
@@ -277,13 +296,22 @@ class GeneratedFunction:
         status = self._eval(*self._args)
         self.last_status = status
         if status < 0:
-            self._raise_for(status, inputs)
+            try:
+                self._raise_for(status, inputs)
+            except (InputError, StatusError) as err:
+                err.kept = self._kept()
+                raise
         record = np.ndarray((), self._out_dtype, self._out.copy())
         return {name: record[name].T if matrix else record[name]
                 for name, matrix in self._matrix_outputs}
 
     def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
         return self._call(**inputs)
+
+    def _kept(self) -> dict[str, np.ndarray]:
+        """The outputs a refusal keeps (``tau_safe``), copied from the output struct."""
+        return {p.name: self._out[p.offset : p.offset + p.size].copy()
+                for p in self.outputs if p.safe}
 
     def _raise_for(self, status: int, inputs: dict[str, object]) -> None:
         """InputError naming the input behind a NONFINITE_INPUT or INVALID_INPUT status, else
