@@ -7,6 +7,13 @@
  *   force_loop        Fig. 5: filtered wrench -> alpha_meas, PI with alpha_d feed-forward
  *   decoupled_control Eq. (21) with Omega_m(B), Omega_f(A) -> joint torques tau
  *
+ * What goes to the drives (apply_torque below): tau on a status >= 0 (0 OK; a positive code is
+ * degraded and logged: NEAR_SINGULAR, or SATURATED when tau was clipped to the effort limits,
+ * the law's value in tau_unsaturated), and on a refusal (status < 0, every other output zero)
+ * tau_safe = g(q) - D q_dot, gravity compensation with joint damping, which the generated
+ * function fills whenever q and q_dot are valid. A negative status never sends a zero torque
+ * to an arm under gravity.
+ *
  * at 1 kHz, with static buffers only. The joint state and the wrench are synthetic here; on a
  * robot they come from the encoders and the wrist sensor, and tau goes to the drives. Sizes
  * (nq, nv, the contact rank r) come from the generated header.
@@ -56,6 +63,21 @@ static FN(_decoupled_control_in) d_in;
 static FN(_decoupled_control_out) d_out;
 static FN(_decoupled_control_workspace) d_work;
 static double angles[NJOINTS];
+static double drive[NV];  /* the torque sent to the drives this tick */
+
+/* tau on a status >= 0, tau_safe on a refusal (the header's contract); returns 1 on a
+   refusal. A degraded (positive) status keeps tau and is logged once per code. */
+static int apply_torque(long tick, int status) {
+  static int logged[8];
+  int i;
+  const double* source = status >= 0 ? d_out.tau : d_out.tau_safe;
+  for (i = 0; i < NV; ++i) drive[i] = source[i];
+  if (status > 0 && status < 8 && !logged[status]) {
+    logged[status] = 1;
+    fprintf(stderr, "tick %ld: decoupled_control degraded, status %d (tau kept)\n", tick, status);
+  }
+  return status < 0;
+}
 
 static int check(const char* what, long tick, int status) {
   if (status != STATUS(OK)) fprintf(stderr, "tick %ld: %s status %d\n", tick, what, status);
@@ -115,12 +137,12 @@ int main(int argc, char** argv) {
     for (i = 0; i < LEN(_DECOUPLED_CONTROL_IN_THETA_DOT_PRIME_U); ++i)
       d_in.theta_dot_prime_u[i] = -40.0 * c_out.theta[i] - c_out.T_dot_beta[i];
     for (i = 0; i < NV; ++i) d_in.tau_0[i] = -5.0 * c_in.q_dot[i];  /* joint damping */
-    if (!check("decoupled_control", k, FN(_decoupled_control_eval)(&d_in, &d_out, &d_work)))
-      return 1;
+    if (apply_torque(k, FN(_decoupled_control_eval)(&d_in, &d_out, &d_work)))
+      fprintf(stderr, "tick %ld: decoupled_control refused, tau_safe applied\n", k);
     clock_gettime(CLOCK_MONOTONIC, &t1);
     total += elapsed_ns(&t0, &t1);
     if (elapsed_ns(&t0, &t1) > worst) worst = elapsed_ns(&t0, &t1);
-    checksum += d_out.tau[0] + f_out.alpha_meas[0];
+    checksum += drive[0] + f_out.alpha_meas[0];
     add_ns(&next, PERIOD_NS);
     clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &next, NULL);
   }
@@ -133,7 +155,18 @@ int main(int argc, char** argv) {
   for (j = 0; j < R; ++j) printf(" %.6g", f_in.alpha_d[j]);
   printf(")\n");
   d_in.A[1] = 0.5;  /* an asymmetric metric is refused: negative status, outputs zero */
-  printf("asymmetric A -> status %d\n", FN(_decoupled_control_eval)(&d_in, &d_out, &d_work));
+  i = FN(_decoupled_control_eval)(&d_in, &d_out, &d_work);
+  printf("asymmetric A -> status %d\n", i);
+  apply_torque(ticks, i);  /* ... but tau_safe is filled: gravity compensation, damping */
+  {
+    double zeroed = 0.0, safe = 0.0;
+    for (j = 0; j < NV; ++j) {
+      zeroed += fabs(d_out.tau[j]);
+      safe += fabs(drive[j]);
+    }
+    printf("refused: |tau|_1 = %.3g (zeroed), tau_safe applied, |tau_safe|_1 = %.6g N m\n",
+           zeroed, safe);
+  }
   return 0;
 }
 
