@@ -168,7 +168,7 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
         out = module["cole_control"](q=s.q, q_dot=s.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
                                      lambda_d=lambda_d, f_meas=f_meas, z=z, dt=np.array([1e-3]),
                                      **gains)
-        dyn = plant.solve(s, out["tau"], stabilize=False)
+        dyn = plant.solve(s, out["tau_unsaturated"], stabilize=False)
         commanded = u_ddot_d + gains["k_v"] * (u_dot_d - s.y_dot) + gains["k_p"] * (u_d - s.y)
         worst = max(worst, rel_err(dyn.u_ddot, commanded),
                     rel_err(_lam(module, s, dyn.mu), lambda_d + gains["k_f"] * out["z_next"]))
@@ -358,7 +358,7 @@ def test_numeric_B_surface_householder_against_the_sphere_normals_and_the_plant(
                                      f_meas=10 * rng.standard_normal(6), z=z,
                                      k_p=np.array([K_P]), k_v=np.array([K_V]),
                                      k_f=np.array([K_F]), dt=np.array([1e-3]))
-        dyn = plant.solve(s, ctl["tau"], stabilize=False)
+        dyn = plant.solve(s, ctl["tau_unsaturated"], stabilize=False)
         w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
         worst = max(worst, rel_err(dyn.u_ddot, w),
                     rel_err(_lam(module, s, dyn.mu, ctl["u"]), lambda_d + K_F * ctl["z_next"]))

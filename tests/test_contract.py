@@ -28,13 +28,17 @@ def assert_carries_the_contract(folder: Path) -> None:
     codes = dict(re.findall(rf"^#define {up}_STATUS_(\w+) \((-?\d+)\)", header, re.MULTILINE))
     assert {k: int(v) for k, v in codes.items()} == {s.label: s.code for s in contract.STATUSES}
     assert f"#define {up}_PIVOT_THRESHOLD {contract.PIVOT_THRESHOLD!r} " in header
+    assert f"#define {up}_SINGULAR_THRESHOLD {contract.SINGULAR_THRESHOLD!r} " in header
+    assert (f"#define {up}_NEAR_SINGULAR_THRESHOLD {contract.NEAR_SINGULAR_THRESHOLD!r} "
+            in header)
+    assert f"#define {up}_UNIT_NORM_TOLERANCE {contract.UNIT_NORM_TOLERANCE!r} " in header
     assert f"#define {up}_SYMMETRY_TOLERANCE {contract.SYMMETRY_TOLERANCE!r} " in header
     rules = header.split(" * Checks, in this order", 1)[1].split("*/", 1)[0]
     assert re.findall(r"^ \*   (\w+) +(input|output), else (\w+): (.*)$", rules, re.M) == [
         (c.name, c.applies_to, c.status, c.rule) for c in contract.CHECKS]
     source = (folder / f"{folder.name}.c").read_text()
-    if "_SINGULAR; }" in source:
-        assert f">= {contract.PIVOT_THRESHOLD!r})) {{" in source
+    if "_STATUS_SINGULAR" in source.split("/* ---- hybridgen typed interface", 1)[1]:
+        assert f"[0] < {contract.SINGULAR_THRESHOLD!r}) " in source
     if "_symmetric(const" in source:
         assert f"<= {contract.SYMMETRY_TOLERANCE!r} * (fabs" in source
     if "_spd(const" in source:
@@ -51,11 +55,29 @@ def assert_carries_the_contract(folder: Path) -> None:
             for check, shift in (("spd", "0.0"), ("identity_plus_spd", "1.0")):
                 call = f"_spd(in->{port['name']}, {port['shape'][0]}, {shift}, l)"
                 assert (call in body) == (check in port["checks"]), (port["name"], check)
+        refusal = body.index("_STATUS_NONFINITE_OUTPUT")
         for port in spec["outputs"]:
-            guard = f"if (!(out->{port['name']}[0] == 1)) return {up}_STATUS_NOT_CONVERGED;"
-            assert (guard in body) == ("converged" in port["checks"]), port["name"]
-            if guard in body:  # the degraded flag comes after every refusal
-                assert body.index(guard) > body.index("_STATUS_NONFINITE_OUTPUT; }")
+            name = port["name"]
+            guards = {
+                "converged": f"if (!(out->{name}[0] == 1) && status < {up}_STATUS_NOT_CONVERGED)"
+                             f" status = {up}_STATUS_NOT_CONVERGED;",
+                "pivot": f"if (!(out->{name}[0] >= {contract.NEAR_SINGULAR_THRESHOLD!r}) && "
+                         f"status < {up}_STATUS_NEAR_SINGULAR) status = "
+                         f"{up}_STATUS_NEAR_SINGULAR;",
+                "saturate": f"v = out->{name}[k];",  # the clip loop of this port
+            }
+            for check, guard in guards.items():
+                assert (guard in body) == (check in port["checks"]), (name, check)
+                if guard in body:  # a degraded code comes after every refusal
+                    assert body.index(guard) > refusal
+            if "saturate" in port["checks"]:
+                assert body.index(f"if (clipped && status < {up}_STATUS_SATURATED) status = "
+                                  f"{up}_STATUS_SATURATED;") > refusal
+            if "safe" in port["checks"]:  # a refusal keeps tau_safe (the refuse helper)
+                assert name == "tau_safe"
+                assert f"return {spec['c_function'][:-5]}_refuse(in, out, work, " in body
+                after_null = body.split("_STATUS_NULL_POINTER; }", 1)[1]
+                assert "_zero(out); return" not in after_null
 
 
 @pytest.mark.parametrize("folder", FOLDERS, ids=lambda p: p.name)
@@ -74,9 +96,14 @@ def test_the_probe_carries_the_new_checks(probe_folder):
 
 
 def test_degraded_codes_are_positive_and_refusals_negative():
-    assert [s.label for s in contract.STATUSES if s.degraded] == ["NOT_CONVERGED"]
-    assert all(contract.STATUS_BY_LABEL[c.status].degraded == (c.name == "converged")
+    """Three degraded codes, in the order of their precedence (the largest wins); exactly the
+    checks near_singular, converged and saturate give one."""
+    assert [s.label for s in contract.STATUSES if s.degraded] == [
+        "NOT_CONVERGED", "NEAR_SINGULAR", "SATURATED"]
+    assert all(contract.STATUS_BY_LABEL[c.status].degraded
+               == (c.name in ("near_singular", "converged", "saturate"))
                for c in contract.CHECKS)
+    assert contract.SINGULAR_THRESHOLD < contract.NEAR_SINGULAR_THRESHOLD
     assert "none defined yet" not in (contract.__doc__ or "")
 
 

@@ -285,7 +285,7 @@ def test_force_control_closes_the_loop_21(name, tasks, modules, states):
         ref = _references(task, rng, x, motion=False)
         out = mod["force_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
         Y = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["Y"]
-        sol, lam = _solve(plant, x, out["tau"], Y)
+        sol, lam = _solve(plant, x, out["tau_unsaturated"], Y)
         expected = np.concatenate([out.get("lambda_A_ref", np.zeros(0)),
                                    out.get("lambda_R_ref", np.zeros(0)),
                                    out.get("s_ddot_D", np.zeros(0)),
@@ -302,8 +302,8 @@ def test_force_control_closes_the_loop_21(name, tasks, modules, states):
         if task.robot.nv > 6:
             other = mod["force_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot,
                                          **dict(ref, tau_0=-ref["tau_0"]))
-            assert rel_err(other["tau"], out["tau"]) > 1e-3
-            sol2, _ = _solve(plant, x, other["tau"], Y)
+            assert rel_err(other["tau_unsaturated"], out["tau_unsaturated"]) > 1e-3
+            sol2, _ = _solve(plant, x, other["tau_unsaturated"], Y)
             assert rel_err(sol2.F, sol.F) < 1e-10 and rel_err(sol2.s_ddot, sol.s_ddot) < 1e-10
     record_error(name, "force_control (21)", worst, len(xs))
     assert worst < 1e-9
@@ -322,7 +322,7 @@ def test_motion_control_closes_the_loop_23(name, tasks, modules, states):
         ref = _references(task, rng, x, motion=True)
         out = mod["motion_control"](q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
         Y = mod["environment"](s=x.y, s_dot=x.y_dot, **_params(task))["Y"]
-        sol, lam = _solve(plant, x, out["tau"], Y)
+        sol, lam = _solve(plant, x, out["tau_unsaturated"], Y)
         expected = np.concatenate([out["lambda_A"], out.get("lambda_R_ref", np.zeros(0)),
                                    out["a_D_ref"], out.get("a_K_ref", np.zeros(0))])
         worst = max(worst, rel_err(np.concatenate([lam, sol.s_ddot]), expected))
@@ -487,7 +487,7 @@ def test_law_20_is_paper_000s_law_21(tasks, modules, states, rank_modules):
             q=x.q, q_dot=x.v, A=_spd(rng, 6, 1.0), B=_spd(rng, 6, 1.0),
             theta_dot_prime_u=terms["T"] @ out["a_K_ref"], f_c_u=terms["N"] @ lam_ref,
             tau_0=ref["tau_0"], **terms)
-        assert rel_err(c000["tau"], out["tau"]) < 1e-9
+        assert rel_err(c000["tau_unsaturated"], out["tau_unsaturated"]) < 1e-9
 
 
 def test_gauss_newton_that_does_not_converge_says_so(modules):

@@ -272,8 +272,9 @@ def test_null_space_torque_does_not_move_the_frame(tasks, modules):
         args = dict(q=q, q_dot=v, N=np.eye(6)[:, :2], T=np.eye(6)[:, 2:], T_dot_beta=np.zeros(6),
                     Phi_e=np.zeros((6, 6)), b_e=np.zeros(6), A=np.eye(6), B=np.eye(6),
                     theta_dot_prime_u=rng.standard_normal(6), f_c_u=rng.standard_normal(6))
-        tau_a = module["decoupled_control"](**args, tau_0=np.zeros(7))["tau"]
-        tau_b = module["decoupled_control"](**args, tau_0=10 * rng.standard_normal(7))["tau"]
+        tau_a = module["decoupled_control"](**args, tau_0=np.zeros(7))["tau_unsaturated"]
+        tau_b = module["decoupled_control"](
+            **args, tau_0=10 * rng.standard_normal(7))["tau_unsaturated"]
         J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
         accel = [J @ pin.aba(model, data, q, v, tau) for tau in (tau_a, tau_b)]
         assert np.linalg.norm(tau_b - tau_a) > 1e-3
@@ -373,7 +374,7 @@ def test_task_decoupled_control_gives_24_and_25_on_a_pinocchio_kkt_solve(name, t
                 theta_dot_prime_u=tdu, f_c_u=fcu, tau_0=rng.standard_normal(robot.nv))
             ref = pinocchio_reference(robot, q, v, np.zeros(robot.nv))
             tdp, f_c, cond = _kkt(ref["M"], ref["h"], ref["J"], ref["J_dot_q_dot"], N, Phi_e,
-                                  b_e, Tdb, out["tau"])
+                                  b_e, Tdb, out["tau_unsaturated"])
             worst_cond = max(worst_cond, cond)
             worst = max(worst, rel_err(tdp, _omega_m(T, B) @ tdu),
                         rel_err(f_c, _omega_f(N, A) @ fcu),

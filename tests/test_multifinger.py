@@ -168,7 +168,7 @@ def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
     worst = worst_f = 0.0
     for state, u, ud in _consistent_states(task, plant, rng, 20):
         out, (u_d, u_dot_d, u_ddot_d, lambda_d) = _control(module, state, rng)
-        dyn = hand_plant.solve(state, out["tau"], stabilize=False)
+        dyn = hand_plant.solve(state, out["tau_unsaturated"], stabilize=False)
         w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
         worst = max(worst, rel_err(_true_udd(task, plant, state, dyn, u, ud), w),
                     rel_err(np.array([dyn.f_s]), lambda_d + K_F * out["z_next"]))
@@ -196,7 +196,7 @@ def test_massless_object_law_of_the_paper_misses_with_a_real_pen(task, module, p
     worst = 0.0
     for state, u, ud in _consistent_states(task, plant, rng, 5):
         out, (u_d, u_dot_d, u_ddot_d, _) = _control(paper_module, state, rng)
-        dyn = hand_plant.solve(state, out["tau"], stabilize=False)
+        dyn = hand_plant.solve(state, out["tau_unsaturated"], stabilize=False)
         w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
         worst = max(worst, rel_err(_true_udd(task, plant, state, dyn, u, ud), w))
     assert worst > 1e-2

@@ -63,10 +63,19 @@ def _has_converged(spec: dict) -> bool:
     return any("converged" in p["checks"] for p in spec["outputs"])
 
 
+def _has_saturate(spec: dict) -> bool:
+    return any("saturate" in p["checks"] for p in spec["outputs"])
+
+
 def _accepted(fn: GeneratedFunction) -> list[int]:
-    """The codes of an accepted call: OK, and NOT_CONVERGED where a fixed-iteration solve may
-    stop short (degraded, outputs kept: not a refusal)."""
-    return [CODE["OK"]] + ([CODE["NOT_CONVERGED"]] if _has_converged(fn.spec) else [])
+    """The codes of an accepted call: OK, and the degraded codes (outputs kept: not a refusal)
+    the function can return: NOT_CONVERGED where a fixed-iteration solve may stop short,
+    NEAR_SINGULAR where it has a pivot output (random inputs can sit near a singular
+    configuration), SATURATED where it has a torque command (random inputs can ask for more
+    than the effort limits)."""
+    return ([CODE["OK"]] + ([CODE["NOT_CONVERGED"]] if _has_converged(fn.spec) else [])
+            + ([CODE["NEAR_SINGULAR"]] if _has_pivot(fn.spec) else [])
+            + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else []))
 
 
 @cache
@@ -137,9 +146,53 @@ def workspace_doubles(task: str, fn: GeneratedFunction, lib: ctypes.CDLL | None 
     return (sizeof(2) + 7) // 8
 
 
-def assert_refused(status: np.ndarray, out: np.ndarray, label: str) -> None:
+def assert_refused(status: np.ndarray, out: np.ndarray, label: str,
+                   fn: GeneratedFunction | None = None,
+                   samples: list[dict[str, np.ndarray]] | None = None) -> None:
+    """Every sample refused with ``label`` and every output zero, except ``tau_safe`` (for
+    ``fn`` with one): g(q) - D q_dot clipped to the effort limits where q and q_dot of the
+    sample are finite (``samples``; assert_safe_torque), zero otherwise."""
     assert (status == CODE[label]).all(), f"expected {label} ({CODE[label]}), got {status}"
-    assert not out.any(), "a refused call must zero every output"
+    out = np.array(out)
+    safe = [p for p in fn.outputs if p.safe] if fn is not None else []
+    for port in safe:
+        assert samples is not None
+        assert_safe_torque(fn, samples, out[:, port.offset : port.offset + port.size])
+        out[:, port.offset : port.offset + port.size] = 0
+    assert not out.any(), "a refused call must zero every output (but tau_safe)"
+
+
+def assert_safe_torque(fn: GeneratedFunction, samples: list[dict[str, np.ndarray]],
+                       tau_safe: np.ndarray) -> None:
+    """tau_safe of refused samples: zero where q or q_dot is not finite, else finite, within
+    the effort limits, and equal to the kernel's own tau_safe at that (q, q_dot) (the same
+    expression, here from a valid sample with the state replaced)."""
+    limits = np.array([np.inf if x is None else x
+                       for x in next(p for p in fn.spec["outputs"]
+                                     if "saturate" in p["checks"])["limits"]])
+    base = valid_inputs(fn)[0]
+    for values, safe in zip(samples, tau_safe, strict=True):
+        q, q_dot = np.asarray(values["q"], float), np.asarray(values["q_dot"], float)
+        if not (q_valid(fn.task, q) and np.isfinite(q_dot).all()):
+            assert not safe.any(), safe
+            continue
+        assert np.isfinite(safe).all() and (np.abs(safe) <= limits).all(), safe
+        try:
+            expected = fn(**{**base, "q": q, "q_dot": q_dot})["tau_safe"]
+        except (StatusError, InputError) as err:  # the state refused with base's other inputs
+            expected = err.kept["tau_safe"]
+        assert np.allclose(safe, expected, rtol=1e-12, atol=1e-12), (safe, expected)
+
+
+def q_valid(task: str, q: np.ndarray) -> bool:
+    """What the C's <task>_q_valid accepts: q finite and each continuous joint's (cos, sin) of
+    unit norm (the contract's unit_norm_tolerance)."""
+    tolerance = MANIFESTS[task]["contract"]["tolerances"]["unit_norm_tolerance"]
+    if not np.isfinite(q).all():
+        return False
+    with np.errstate(over="ignore"):  # q scaled by 1e200: c^2 + s^2 = inf, not valid
+        return all(abs(q[j["idx_q"]] ** 2 + q[j["idx_q"] + 1] ** 2 - 1) <= tolerance
+                   for j in MANIFESTS[task]["robot"]["joints"] if j["kind"] == "continuous")
 
 
 @pytest.mark.parametrize(("task", "fn_name"), _functions())
@@ -168,7 +221,7 @@ def test_nonfinite_input_is_refused_and_named(task, fn_name, port):
             values[port] = value
             samples.append(values)
     status, out = c_batch(task, fn, samples)
-    assert_refused(status, out, "NONFINITE_INPUT")
+    assert_refused(status, out, "NONFINITE_INPUT", fn, samples)
     with pytest.raises(InputError, match=f"input '{port}' is not finite"):
         fn(**samples[0])
 
@@ -188,9 +241,9 @@ def test_asymmetric_input_is_refused_and_named(task, fn_name, port):
             values[port] = A
             target.append(values)
     status, out = c_batch(task, fn, samples)
-    assert_refused(status, out, "INVALID_INPUT")
+    assert_refused(status, out, "INVALID_INPUT", fn, samples)
     status, _ = c_batch(task, fn, accepted)
-    assert (status == CODE["OK"]).all()
+    assert np.isin(status, _accepted(fn)).all(), status
     with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
         fn(**samples[0])
 
@@ -209,7 +262,7 @@ def test_nonpositive_input_is_refused_and_named(task, fn_name, port):
             values[port] = value
             samples.append(values)
     status, out = c_batch(task, fn, samples)
-    assert_refused(status, out, "INVALID_INPUT")
+    assert_refused(status, out, "INVALID_INPUT", fn, samples)
     with pytest.raises(InputError, match=f"input '{port}' must be positive"):
         fn(**samples[0])
 
@@ -244,6 +297,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "decoupled_control": _zero_column("N"),
     "contact_dynamics": _zero_column("N"),
     "projections": _zero_column("N"),
+    "complement": _zero_column("N"),
     "force_loop": _zero_column("N"),
     "special_basis": _repeated_column("S1"),
     "unknown_env_contact": _repeated_column("S1"),
@@ -280,7 +334,7 @@ def test_not_positive_definite_input_is_refused_and_named(task, fn_name, port):
         value[0, 0] = -2.0
         samples.append({**base, port: value})
     status, out = c_batch(task, fn, samples)
-    assert_refused(status, out, "INVALID_INPUT")
+    assert_refused(status, out, "INVALID_INPUT", fn, samples)
     with pytest.raises(InputError, match=f"input '{port}' must be symmetric"):
         fn(**samples[0])
 
@@ -306,10 +360,82 @@ def test_singular_factorisation_is_refused(task, fn_name):
     assert fn_name in PIVOT_RECIPES, f"{task}.{fn_name} has a pivot output and no recipe"
     samples = [PIVOT_RECIPES[fn_name](values) for values in valid_inputs(fn)]
     status, out = c_batch(task, fn, samples)
-    assert_refused(status, out, "SINGULAR")
+    assert_refused(status, out, "SINGULAR", fn, samples)
     with pytest.raises(StatusError) as err:
         fn(**samples[0])
     assert err.value.status == CODE["SINGULAR"]
+    assert set(err.value.kept) == {p.name for p in fn.outputs if p.safe}
+
+
+def _pivot_functions() -> list[tuple[str, str]]:
+    return [(task, fn) for task, fn in _functions(_has_pivot)
+            if (task, fn) not in CONSTANT_PIVOT and fn not in GEOMETRIC_PIVOT]
+
+
+@pytest.mark.parametrize(("task", "fn_name"), _pivot_functions())
+def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
+    """Between a valid sample (t = 0) and its singular recipe (t = 1, SINGULAR), bisection on
+    t finds inputs whose pivot ratio lies in [SINGULAR_THRESHOLD, NEAR_SINGULAR_THRESHOLD):
+    status NEAR_SINGULAR (+2) or, where the torque also saturates, the larger SATURATED (+3),
+    with the outputs kept (finite, the pivot ratio returned) and no exception."""
+    fn = function(task, fn_name)
+    tolerances = MANIFESTS[task]["contract"]["tolerances"]
+    low, high = tolerances["singular_threshold"], tolerances["near_singular_threshold"]
+    base = valid_inputs(fn)[0]
+    target = PIVOT_RECIPES[fn_name](base)
+    lo, hi = 0.0, 1.0
+    for _ in range(200):
+        t = 0.5 * (lo + hi)
+        values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
+                  for k in base}
+        try:
+            out = fn(**values)
+        except StatusError as err:
+            assert err.status == CODE["SINGULAR"], err.status
+            hi = t
+            continue
+        ratio = out["pivot_ratio"].item()
+        if ratio >= high:
+            lo = t
+            continue
+        assert low <= ratio < high
+        expected = [CODE["NEAR_SINGULAR"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec)
+                                              else [])
+        assert fn.last_status in expected, fn.last_status
+        assert all(np.isfinite(v).all() for v in out.values())
+        status, flat = c_batch(task, fn, [values])
+        assert status.tolist() == [fn.last_status] and (flat != FILL).any()
+        return
+    raise AssertionError(f"{task}.{fn_name}: no t in [0, 1] gives a near-singular pivot")
+
+
+@pytest.mark.parametrize(("task", "fn_name"), _functions(_has_saturate))
+def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
+    """An input scaled up until the law asks for more than the effort limits -> SATURATED
+    (+3), tau = clip(tau_unsaturated, -limit, limit) entry by entry, at least one entry at its
+    limit, the other outputs kept and no exception (both call paths)."""
+    fn = function(task, fn_name)
+    spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
+    limits = np.array([np.inf if x is None else x for x in spec["limits"]])
+    for values in valid_inputs(fn):
+        for port in fn.inputs:
+            if port.symmetric or port.spd or port.identity_plus_spd or port.positive:
+                continue
+            for scale in (1e2, 1e4, 1e6):
+                scaled = {**values, port.name: values[port.name] * scale}
+                try:
+                    out = fn(**scaled)
+                except StatusError:
+                    continue
+                if fn.last_status != CODE["SATURATED"]:
+                    continue
+                tau, law = out["tau"], out["tau_unsaturated"]
+                assert np.array_equal(tau, np.clip(law, -limits, limits))
+                assert (np.abs(law) > limits).any() and (np.abs(tau) <= limits).all()
+                status, _ = c_batch(task, fn, [scaled])
+                assert status.tolist() == [CODE["SATURATED"]]
+                return
+    raise AssertionError(f"{task}.{fn_name}: no scaled input saturates the torque")
 
 
 # Function kind -> an input change that makes its fixed-iteration solve stop short of its
@@ -392,7 +518,9 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
         assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]]).all(), status
-        assert not out[overflowed].any()
+        if overflowed.any():
+            assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
+                           [v for v, o in zip(samples, overflowed, strict=True) if o])
         if overflowed.any():
             reached.append(port.name)
     assert bool(reached) != ((task, fn_name) in NO_OVERFLOW), reached
@@ -652,6 +780,8 @@ REACHED_BY = {
     "SINGULAR": "test_singular_factorisation_is_refused",
     "INVALID_INPUT": "test_asymmetric_input_is_refused_and_named",
     "NOT_CONVERGED": "test_probe_not_converged_keeps_the_outputs",
+    "NEAR_SINGULAR": "test_near_singular_is_degraded_with_outputs_kept",
+    "SATURATED": "test_saturated_torque_is_clipped_with_the_law_kept",
 }
 
 
