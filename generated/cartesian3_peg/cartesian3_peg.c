@@ -38,6 +38,7 @@ extern "C" {
 #define casadi_f2 CASADI_PREFIX(f2)
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
+#define casadi_f5 CASADI_PREFIX(f5)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -566,10 +567,11 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_dynamics_work_bytes(casadi_int *
   return 0;
 }
 
-/* cartesian3_peg_cole_control:(q[3],q_dot[3],u_d,u_dot_d,u_ddot_d,lambda_d[2],f_meas[3],z[2],k_p,k_v,k_f,dt)->(tau[3],u,u_dot,lambda[2],e_r,e_f[2],z_next[2],residual,pivot_ratio) */
+/* cartesian3_peg_cole_control:(q[3],q_dot[3],u_d,u_dot_d,u_ddot_d,lambda_d[2],f_meas[3],z[2],k_p,k_v,k_f,dt)->(tau[3],tau_unsaturated[3],tau_safe[3],u,u_dot,lambda[2],e_r,e_f[2],z_next[2],residual,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
+  casadi_real a12, a13;
   a00=arg[5]? arg[5][0] : 0;
   a01=arg[10]? arg[10][0] : 0;
   a02=arg[7]? arg[7][0] : 0;
@@ -581,57 +583,74 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a01*a02);
   a00=(a00+a06);
   if (res[0]!=0) res[0][0]=a00;
-  a00=arg[5]? arg[5][1] : 0;
-  a06=arg[7]? arg[7][1] : 0;
-  a07=arg[6]? arg[6][1] : 0;
-  a08=(a00-a07);
-  a03=(a03*a08);
-  a06=(a06+a03);
+  a06=arg[5]? arg[5][1] : 0;
+  a07=arg[7]? arg[7][1] : 0;
+  a08=arg[6]? arg[6][1] : 0;
+  a09=(a06-a08);
+  a03=(a03*a09);
+  a07=(a07+a03);
+  a01=(a01*a07);
+  a06=(a06+a01);
+  if (res[0]!=0) res[0][1]=a06;
+  a01=arg[4]? arg[4][0] : 0;
+  a03=arg[9]? arg[9][0] : 0;
+  a10=arg[3]? arg[3][0] : 0;
+  a11=arg[1]? arg[1][2] : 0;
+  a10=(a10-a11);
+  a03=(a03*a10);
+  a01=(a01+a03);
+  a03=arg[8]? arg[8][0] : 0;
+  a10=arg[2]? arg[2][0] : 0;
+  a12=5.0000000000000000e-01;
+  a13=arg[0]? arg[0][2] : 0;
+  a12=(a12+a13);
+  a13=-2.0000000000000001e-01;
+  a12=(a12+a13);
+  a10=(a10-a12);
+  a03=(a03*a10);
+  a01=(a01+a03);
+  a03=9.8100000000000005e+00;
+  a01=(a01+a03);
+  if (res[0]!=0) res[0][2]=a01;
+  if (res[1]!=0) res[1][0]=a00;
+  if (res[1]!=0) res[1][1]=a06;
+  if (res[1]!=0) res[1][2]=a01;
+  a01=140.;
+  a06=arg[1]? arg[1][0] : 0;
   a01=(a01*a06);
-  a00=(a00+a01);
-  if (res[0]!=0) res[0][1]=a00;
-  a00=arg[4]? arg[4][0] : 0;
-  a01=arg[9]? arg[9][0] : 0;
-  a03=arg[3]? arg[3][0] : 0;
-  a09=arg[1]? arg[1][2] : 0;
-  a03=(a03-a09);
-  a01=(a01*a03);
-  a00=(a00+a01);
-  a01=arg[8]? arg[8][0] : 0;
-  a03=arg[2]? arg[2][0] : 0;
-  a10=5.0000000000000000e-01;
-  a11=arg[0]? arg[0][2] : 0;
-  a10=(a10+a11);
-  a11=-2.0000000000000001e-01;
-  a10=(a10+a11);
-  a03=(a03-a10);
-  a01=(a01*a03);
-  a00=(a00+a01);
-  a01=9.8100000000000005e+00;
-  a00=(a00+a01);
-  if (res[0]!=0) res[0][2]=a00;
-  if (res[1]!=0) res[1][0]=a10;
-  if (res[2]!=0) res[2][0]=a09;
-  if (res[3]!=0) res[3][0]=a04;
-  if (res[3]!=0) res[3][1]=a07;
-  if (res[4]!=0) res[4][0]=a03;
-  if (res[5]!=0) res[5][0]=a05;
+  a01=(-a01);
+  if (res[2]!=0) res[2][0]=a01;
+  a01=60.;
+  a06=arg[1]? arg[1][1] : 0;
+  a01=(a01*a06);
+  a01=(-a01);
+  if (res[2]!=0) res[2][1]=a01;
+  a01=20.;
+  a01=(a01*a11);
+  a03=(a03-a01);
+  if (res[2]!=0) res[2][2]=a03;
+  if (res[3]!=0) res[3][0]=a12;
+  if (res[4]!=0) res[4][0]=a11;
+  if (res[5]!=0) res[5][0]=a04;
   if (res[5]!=0) res[5][1]=a08;
-  if (res[6]!=0) res[6][0]=a02;
-  if (res[6]!=0) res[6][1]=a06;
-  a06=arg[0]? arg[0][0] : 0;
+  if (res[6]!=0) res[6][0]=a10;
+  if (res[7]!=0) res[7][0]=a05;
+  if (res[7]!=0) res[7][1]=a09;
+  if (res[8]!=0) res[8][0]=a02;
+  if (res[8]!=0) res[8][1]=a07;
+  a07=arg[0]? arg[0][0] : 0;
   a02=1.0000000000000001e-01;
-  a06=(a06-a02);
-  a06=casadi_sq(a06);
+  a07=(a07-a02);
+  a07=casadi_sq(a07);
   a02=arg[0]? arg[0][1] : 0;
-  a08=-5.0000000000000003e-02;
-  a02=(a02-a08);
+  a09=-5.0000000000000003e-02;
+  a02=(a02-a09);
   a02=casadi_sq(a02);
-  a06=(a06+a02);
-  a06=sqrt(a06);
-  if (res[7]!=0) res[7][0]=a06;
-  a06=1.;
-  if (res[8]!=0) res[8][0]=a06;
+  a07=(a07+a02);
+  a07=sqrt(a07);
+  if (res[9]!=0) res[9][0]=a07;
+  a07=1.;
+  if (res[10]!=0) res[10][0]=a07;
   return 0;
 }
 
@@ -655,7 +674,7 @@ CASADI_SYMBOL_EXPORT void cartesian3_peg_cole_control_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_cole_control_n_in(void) { return 12;}
 
-CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_cole_control_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_cole_control_n_out(void) { return 11;}
 
 CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_cole_control_default_in(casadi_int i) {
   switch (i) {
@@ -684,14 +703,16 @@ CASADI_SYMBOL_EXPORT const char* cartesian3_peg_cole_control_name_in(casadi_int 
 CASADI_SYMBOL_EXPORT const char* cartesian3_peg_cole_control_name_out(casadi_int i) {
   switch (i) {
     case 0: return "tau";
-    case 1: return "u";
-    case 2: return "u_dot";
-    case 3: return "lambda";
-    case 4: return "e_r";
-    case 5: return "e_f";
-    case 6: return "z_next";
-    case 7: return "residual";
-    case 8: return "pivot_ratio";
+    case 1: return "tau_unsaturated";
+    case 2: return "tau_safe";
+    case 3: return "u";
+    case 4: return "u_dot";
+    case 5: return "lambda";
+    case 6: return "e_r";
+    case 7: return "e_f";
+    case 8: return "z_next";
+    case 9: return "residual";
+    case 10: return "pivot_ratio";
     default: return 0;
   }
 }
@@ -717,21 +738,23 @@ CASADI_SYMBOL_EXPORT const casadi_int* cartesian3_peg_cole_control_sparsity_in(c
 CASADI_SYMBOL_EXPORT const casadi_int* cartesian3_peg_cole_control_sparsity_out(casadi_int i) {
   switch (i) {
     case 0: return casadi_s0;
-    case 1: return casadi_s5;
-    case 2: return casadi_s5;
-    case 3: return casadi_s7;
+    case 1: return casadi_s0;
+    case 2: return casadi_s0;
+    case 3: return casadi_s5;
     case 4: return casadi_s5;
     case 5: return casadi_s7;
-    case 6: return casadi_s7;
-    case 7: return casadi_s5;
-    case 8: return casadi_s5;
+    case 6: return casadi_s5;
+    case 7: return casadi_s7;
+    case 8: return casadi_s7;
+    case 9: return casadi_s5;
+    case 10: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 9;
+  if (sz_res) *sz_res = 11;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -739,7 +762,104 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_work(casadi_int *sz_arg, ca
 
 CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 11*sizeof(casadi_real*);
+  if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
+  if (sz_w) *sz_w = 0*sizeof(casadi_real);
+  return 0;
+}
+
+/* cartesian3_peg_cole_control_safe:(q[3],q_dot[3])->(tau_safe[3]) */
+static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  (void)iw; (void)w; (void)mem;
+  casadi_real a0, a1, a2;
+  a0=140.;
+  a1=arg[1]? arg[1][0] : 0;
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][0]=a0;
+  a0=60.;
+  a1=arg[1]? arg[1][1] : 0;
+  a0=(a0*a1);
+  a0=(-a0);
+  if (res[0]!=0) res[0][1]=a0;
+  a0=9.8100000000000005e+00;
+  a1=20.;
+  a2=arg[1]? arg[1][2] : 0;
+  a1=(a1*a2);
+  a0=(a0-a1);
+  if (res[0]!=0) res[0][2]=a0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem){
+  return casadi_f5(arg, res, iw, w, mem);
+}
+
+CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_checkout(void) {
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT void cartesian3_peg_cole_control_safe_release(int mem) {
+  (void)mem;
+}
+
+CASADI_SYMBOL_EXPORT void cartesian3_peg_cole_control_safe_incref(void) {
+}
+
+CASADI_SYMBOL_EXPORT void cartesian3_peg_cole_control_safe_decref(void) {
+}
+
+CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_cole_control_safe_n_in(void) { return 2;}
+
+CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_cole_control_safe_n_out(void) { return 1;}
+
+CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_cole_control_safe_default_in(casadi_int i) {
+  switch (i) {
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cartesian3_peg_cole_control_safe_name_in(casadi_int i) {
+  switch (i) {
+    case 0: return "q";
+    case 1: return "q_dot";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const char* cartesian3_peg_cole_control_safe_name_out(casadi_int i) {
+  switch (i) {
+    case 0: return "tau_safe";
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cartesian3_peg_cole_control_safe_sparsity_in(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    case 1: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT const casadi_int* cartesian3_peg_cole_control_safe_sparsity_out(casadi_int i) {
+  switch (i) {
+    case 0: return casadi_s0;
+    default: return 0;
+  }
+}
+
+CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2;
+  if (sz_res) *sz_res = 1;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
+CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 2*sizeof(const casadi_real*);
+  if (sz_res) *sz_res = 1*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -810,6 +930,20 @@ int cartesian3_peg_angles_from_q(const casadi_real* q, casadi_real* angles) {
                                                       : q[j->idx_q];
   }
   return CARTESIAN3_PEG_STATUS_OK;
+}
+
+/* 1 if q is a valid configuration for the safe torque: finite, and the (cos, sin) pair of every
+   continuous joint of unit norm within 1e-06. */
+static int cartesian3_peg_q_valid(const casadi_real* q) {
+  int i;
+  if (!cartesian3_peg_finite(q, CARTESIAN3_PEG_NQ)) return 0;
+  for (i = 0; i < CARTESIAN3_PEG_NJOINTS; ++i) {
+    const cartesian3_peg_joint_info* j = &cartesian3_peg_joints[i];
+    if (j->kind == CARTESIAN3_PEG_JOINT_CONTINUOUS
+        && !(fabs(q[j->idx_q] * q[j->idx_q] + q[j->idx_q + 1] * q[j->idx_q + 1] - 1) <= 1e-06))
+      return 0;
+  }
+  return 1;
 }
 
 static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
@@ -998,6 +1132,8 @@ size_t cartesian3_peg_surface_dynamics_sizeof(int which) {
 static void cartesian3_peg_cole_control_zero(cartesian3_peg_cole_control_out* out) {
   int k;
   for (k = 0; k < 3; ++k) out->tau[k] = 0;
+  for (k = 0; k < 3; ++k) out->tau_unsaturated[k] = 0;
+  for (k = 0; k < 3; ++k) out->tau_safe[k] = 0;
   for (k = 0; k < 1; ++k) out->u[k] = 0;
   for (k = 0; k < 1; ++k) out->u_dot[k] = 0;
   for (k = 0; k < 2; ++k) out->lambda[k] = 0;
@@ -1008,14 +1144,44 @@ static void cartesian3_peg_cole_control_zero(cartesian3_peg_cole_control_out* ou
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
+static const casadi_real cartesian3_peg_cole_control_limit[3] = { 200.0, 200.0, 200.0 };
+
+/* tau_safe clipped to the effort limits (a safe torque respects them too). */
+static void cartesian3_peg_cole_control_clip_safe(cartesian3_peg_cole_control_out* out) {
+  int k;
+  for (k = 0; k < CARTESIAN3_PEG_NV; ++k) {
+    if (out->tau_safe[k] < -cartesian3_peg_cole_control_limit[k]) out->tau_safe[k] = -cartesian3_peg_cole_control_limit[k];
+    if (out->tau_safe[k] > cartesian3_peg_cole_control_limit[k]) out->tau_safe[k] = cartesian3_peg_cole_control_limit[k];
+  }
+}
+
+/* A refusal: every output zero, then tau_safe = g(q) - D q_dot from the safe kernel
+   cartesian3_peg_cole_control_safe where q and q_dot are valid (zero where they are not). */
+static int cartesian3_peg_cole_control_refuse(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work, int status) {
+  int k;
+  cartesian3_peg_cole_control_zero(out);
+  if (cartesian3_peg_q_valid(in->q) && cartesian3_peg_finite(in->q_dot, 3)) {
+    work->arg[0] = in->q;
+    work->arg[1] = in->q_dot;
+    work->res[0] = out->tau_safe;
+    if (cartesian3_peg_cole_control_safe(work->arg, work->res, work->iw, work->w, 0)
+        || !cartesian3_peg_finite(out->tau_safe, CARTESIAN3_PEG_NV))
+      for (k = 0; k < CARTESIAN3_PEG_NV; ++k) out->tau_safe[k] = 0;
+    cartesian3_peg_cole_control_clip_safe(out);
+  }
+  return status;
+}
+
 int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work) {
+  int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->u_dot_d, 1) || !cartesian3_peg_finite(in->u_ddot_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (!cartesian3_peg_positive(in->k_p, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
-  if (!cartesian3_peg_positive(in->k_v, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
-  if (!cartesian3_peg_positive(in->k_f, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
-  if (!cartesian3_peg_positive(in->dt, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_INVALID_INPUT; }
+  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->u_dot_d, 1) || !cartesian3_peg_finite(in->u_ddot_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_INPUT);
+  if (!cartesian3_peg_positive(in->k_p, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
+  if (!cartesian3_peg_positive(in->k_v, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
+  if (!cartesian3_peg_positive(in->k_f, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
+  if (!cartesian3_peg_positive(in->dt, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;
@@ -1029,18 +1195,35 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   work->arg[10] = in->k_f;
   work->arg[11] = in->dt;
   work->res[0] = out->tau;
-  work->res[1] = out->u;
-  work->res[2] = out->u_dot;
-  work->res[3] = out->lambda;
-  work->res[4] = out->e_r;
-  work->res[5] = out->e_f;
-  work->res[6] = out->z_next;
-  work->res[7] = out->residual;
-  work->res[8] = out->pivot_ratio;
-  if (cartesian3_peg_cole_control(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!(out->pivot_ratio[0] >= 1e-12)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_SINGULAR; }
-  if (!cartesian3_peg_finite(out->tau, 3) || !cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->e_r, 1) || !cartesian3_peg_finite(out->e_f, 2) || !cartesian3_peg_finite(out->z_next, 2) || !cartesian3_peg_finite(out->residual, 1) || !cartesian3_peg_finite(out->pivot_ratio, 1)) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  return CARTESIAN3_PEG_STATUS_OK;
+  work->res[1] = out->tau_unsaturated;
+  work->res[2] = out->tau_safe;
+  work->res[3] = out->u;
+  work->res[4] = out->u_dot;
+  work->res[5] = out->lambda;
+  work->res[6] = out->e_r;
+  work->res[7] = out->e_f;
+  work->res[8] = out->z_next;
+  work->res[9] = out->residual;
+  work->res[10] = out->pivot_ratio;
+  if (cartesian3_peg_cole_control(work->arg, work->res, work->iw, work->w, 0)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_EVAL_FAILED);
+  if (out->pivot_ratio[0] < 1e-12) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
+  if (!cartesian3_peg_finite(out->tau, 3) || !cartesian3_peg_finite(out->tau_unsaturated, 3) || !cartesian3_peg_finite(out->tau_safe, 3) || !cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->e_r, 1) || !cartesian3_peg_finite(out->e_f, 2) || !cartesian3_peg_finite(out->z_next, 2) || !cartesian3_peg_finite(out->residual, 1) || !cartesian3_peg_finite(out->pivot_ratio, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);
+  /* degraded: the outputs are kept, the largest code wins */
+  if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
+  { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
+    const casadi_real* limit = cartesian3_peg_cole_control_limit;
+    int k, clipped = 0;
+    casadi_real v;
+    for (k = 0; k < 3; ++k) {
+      v = out->tau[k];
+      if (v < -limit[k]) v = -limit[k];
+      if (v > limit[k]) v = limit[k];
+      if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
+    }
+    if (clipped && status < CARTESIAN3_PEG_STATUS_SATURATED) status = CARTESIAN3_PEG_STATUS_SATURATED;
+  }
+  cartesian3_peg_cole_control_clip_safe(out);
+  return status;
 }
 
 int cartesian3_peg_cole_control_eval_batch(long n, const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work, int* status) {
@@ -1050,7 +1233,7 @@ int cartesian3_peg_cole_control_eval_batch(long n, const cartesian3_peg_cole_con
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_cole_control_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
-    if (s < worst) worst = s;
+    if (s < 0 ? s < worst : worst >= 0 && s > worst) worst = s;  /* most negative, else largest */
   }
   return worst;
 }

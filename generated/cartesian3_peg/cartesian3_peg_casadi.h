@@ -116,9 +116,27 @@ const casadi_int* cartesian3_peg_cole_control_sparsity_out(casadi_int i);
 int cartesian3_peg_cole_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int cartesian3_peg_cole_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define cartesian3_peg_cole_control_SZ_ARG 12
-#define cartesian3_peg_cole_control_SZ_RES 9
+#define cartesian3_peg_cole_control_SZ_RES 11
 #define cartesian3_peg_cole_control_SZ_IW 0
 #define cartesian3_peg_cole_control_SZ_W 0
+int cartesian3_peg_cole_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int cartesian3_peg_cole_control_safe_checkout(void);
+void cartesian3_peg_cole_control_safe_release(int mem);
+void cartesian3_peg_cole_control_safe_incref(void);
+void cartesian3_peg_cole_control_safe_decref(void);
+casadi_int cartesian3_peg_cole_control_safe_n_in(void);
+casadi_int cartesian3_peg_cole_control_safe_n_out(void);
+casadi_real cartesian3_peg_cole_control_safe_default_in(casadi_int i);
+const char* cartesian3_peg_cole_control_safe_name_in(casadi_int i);
+const char* cartesian3_peg_cole_control_safe_name_out(casadi_int i);
+const casadi_int* cartesian3_peg_cole_control_safe_sparsity_in(casadi_int i);
+const casadi_int* cartesian3_peg_cole_control_safe_sparsity_out(casadi_int i);
+int cartesian3_peg_cole_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int cartesian3_peg_cole_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define cartesian3_peg_cole_control_safe_SZ_ARG 2
+#define cartesian3_peg_cole_control_safe_SZ_RES 1
+#define cartesian3_peg_cole_control_safe_SZ_IW 0
+#define cartesian3_peg_cole_control_safe_SZ_W 0
 void cartesian3_peg__casadi_version(int* major, int* minor, int* patch);
 int cartesian3_peg__casadi_int_size(void);
 int cartesian3_peg__casadi_real_size(void);

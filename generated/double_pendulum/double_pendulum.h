@@ -28,8 +28,21 @@
  *   double_pendulum_coriolis_eval            <= 24 bytes
  *   double_pendulum_regressor_eval           <= 24 bytes
  *
- * Status codes (negative: refused, every output zero; positive: usable but degraded, the
- * outputs kept): see DOUBLE_PENDULUM_STATUS_* below. A refusal takes precedence over a degraded code.
+ * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
+ * degraded, the outputs kept): see DOUBLE_PENDULUM_STATUS_* below. A refusal takes precedence over a
+ * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
+ * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
+ * DOUBLE_PENDULUM_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ *
+ * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
+ * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
+ * the doc block) and, where the task sets a torque_rate_limit, first to tau_prev +- rate * dt
+ * (inputs tau_prev and dt), returning SATURATED when it clipped; tau_unsaturated holds the
+ * law's value. Such a function also outputs tau_safe = g(q) - D q_dot (gravity compensation and
+ * joint damping D from the task): on every refusal where q is finite with unit (cos, sin) pairs
+ * and q_dot is finite, tau_safe is the one output not zeroed (computed by a second small
+ * kernel, <fn>_safe, from q and q_dot alone). A control loop applies tau on a status >= 0 and
+ * tau_safe on a negative one (examples/embed).
  * The CasADi entry points behind these functions are declared in double_pendulum_casadi.h (not
  * needed to use this interface).
  *
@@ -40,9 +53,11 @@
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
- *   pivot              output, else SINGULAR: the scalar output is >= 1e-12 (the smallest relative pivot)
+ *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
- *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (checked last)
+ *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
+ *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
  */
 
 #include <stddef.h>
@@ -64,12 +79,17 @@ extern "C" {
 #define DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define DOUBLE_PENDULUM_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
+#define DOUBLE_PENDULUM_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
 #define DOUBLE_PENDULUM_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
+#define DOUBLE_PENDULUM_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
+#define DOUBLE_PENDULUM_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 
 /* ---- Thresholds the checks use ---- */
-#define DOUBLE_PENDULUM_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted (pivot, spd, identity_plus_spd) */
+#define DOUBLE_PENDULUM_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
+#define DOUBLE_PENDULUM_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
+#define DOUBLE_PENDULUM_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define DOUBLE_PENDULUM_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define DOUBLE_PENDULUM_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
 /* ---- What this folder holds ---- */

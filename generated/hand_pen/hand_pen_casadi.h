@@ -80,9 +80,27 @@ const casadi_int* hand_pen_hand_control_sparsity_out(casadi_int i);
 int hand_pen_hand_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int hand_pen_hand_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define hand_pen_hand_control_SZ_ARG 15
-#define hand_pen_hand_control_SZ_RES 12
+#define hand_pen_hand_control_SZ_RES 14
 #define hand_pen_hand_control_SZ_IW 0
 #define hand_pen_hand_control_SZ_W 0
+int hand_pen_hand_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int hand_pen_hand_control_safe_checkout(void);
+void hand_pen_hand_control_safe_release(int mem);
+void hand_pen_hand_control_safe_incref(void);
+void hand_pen_hand_control_safe_decref(void);
+casadi_int hand_pen_hand_control_safe_n_in(void);
+casadi_int hand_pen_hand_control_safe_n_out(void);
+casadi_real hand_pen_hand_control_safe_default_in(casadi_int i);
+const char* hand_pen_hand_control_safe_name_in(casadi_int i);
+const char* hand_pen_hand_control_safe_name_out(casadi_int i);
+const casadi_int* hand_pen_hand_control_safe_sparsity_in(casadi_int i);
+const casadi_int* hand_pen_hand_control_safe_sparsity_out(casadi_int i);
+int hand_pen_hand_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int hand_pen_hand_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define hand_pen_hand_control_safe_SZ_ARG 2
+#define hand_pen_hand_control_safe_SZ_RES 1
+#define hand_pen_hand_control_safe_SZ_IW 0
+#define hand_pen_hand_control_safe_SZ_W 0
 void hand_pen__casadi_version(int* major, int* minor, int* patch);
 int hand_pen__casadi_int_size(void);
 int hand_pen__casadi_real_size(void);

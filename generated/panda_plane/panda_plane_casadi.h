@@ -80,9 +80,27 @@ const casadi_int* panda_plane_decoupled_control_sparsity_out(casadi_int i);
 int panda_plane_decoupled_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_plane_decoupled_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_plane_decoupled_control_SZ_ARG 12
-#define panda_plane_decoupled_control_SZ_RES 5
+#define panda_plane_decoupled_control_SZ_RES 7
 #define panda_plane_decoupled_control_SZ_IW 0
 #define panda_plane_decoupled_control_SZ_W 0
+int panda_plane_decoupled_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_plane_decoupled_control_safe_checkout(void);
+void panda_plane_decoupled_control_safe_release(int mem);
+void panda_plane_decoupled_control_safe_incref(void);
+void panda_plane_decoupled_control_safe_decref(void);
+casadi_int panda_plane_decoupled_control_safe_n_in(void);
+casadi_int panda_plane_decoupled_control_safe_n_out(void);
+casadi_real panda_plane_decoupled_control_safe_default_in(casadi_int i);
+const char* panda_plane_decoupled_control_safe_name_in(casadi_int i);
+const char* panda_plane_decoupled_control_safe_name_out(casadi_int i);
+const casadi_int* panda_plane_decoupled_control_safe_sparsity_in(casadi_int i);
+const casadi_int* panda_plane_decoupled_control_safe_sparsity_out(casadi_int i);
+int panda_plane_decoupled_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_plane_decoupled_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_plane_decoupled_control_safe_SZ_ARG 2
+#define panda_plane_decoupled_control_safe_SZ_RES 1
+#define panda_plane_decoupled_control_safe_SZ_IW 0
+#define panda_plane_decoupled_control_safe_SZ_W 0
 int panda_plane_force_loop(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int panda_plane_force_loop_checkout(void);
 void panda_plane_force_loop_release(int mem);

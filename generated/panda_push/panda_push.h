@@ -25,12 +25,25 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_push_dynamics_eval                 <= 72 bytes
  *   panda_push_contact_eval                  <= 56 bytes
- *   panda_push_unknown_env_control_eval      <= 88 bytes
+ *   panda_push_unknown_env_control_eval      <= 120 bytes
  *   panda_push_unknown_env_contact_eval      <= 88 bytes
  *   panda_push_special_basis_eval            <= 40 bytes
  *
- * Status codes (negative: refused, every output zero; positive: usable but degraded, the
- * outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a degraded code.
+ * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
+ * degraded, the outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a
+ * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
+ * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
+ * PANDA_PUSH_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ *
+ * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
+ * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
+ * the doc block) and, where the task sets a torque_rate_limit, first to tau_prev +- rate * dt
+ * (inputs tau_prev and dt), returning SATURATED when it clipped; tau_unsaturated holds the
+ * law's value. Such a function also outputs tau_safe = g(q) - D q_dot (gravity compensation and
+ * joint damping D from the task): on every refusal where q is finite with unit (cos, sin) pairs
+ * and q_dot is finite, tau_safe is the one output not zeroed (computed by a second small
+ * kernel, <fn>_safe, from q and q_dot alone). A control loop applies tau on a status >= 0 and
+ * tau_safe on a negative one (examples/embed).
  * The CasADi entry points behind these functions are declared in panda_push_casadi.h (not
  * needed to use this interface).
  *
@@ -41,9 +54,11 @@
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
- *   pivot              output, else SINGULAR: the scalar output is >= 1e-12 (the smallest relative pivot)
+ *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
- *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (checked last)
+ *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
+ *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
  */
 
 #include <stddef.h>
@@ -65,12 +80,17 @@ extern "C" {
 #define PANDA_PUSH_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define PANDA_PUSH_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_PUSH_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define PANDA_PUSH_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
+#define PANDA_PUSH_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define PANDA_PUSH_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
 #define PANDA_PUSH_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
+#define PANDA_PUSH_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
+#define PANDA_PUSH_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 
 /* ---- Thresholds the checks use ---- */
-#define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted (pivot, spd, identity_plus_spd) */
+#define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
+#define PANDA_PUSH_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
+#define PANDA_PUSH_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define PANDA_PUSH_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define PANDA_PUSH_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
 /* ---- What this folder holds ---- */
@@ -230,8 +250,8 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 /* sizeof of panda_push_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_contact_sizeof(int which);
 
-/* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 88 bytes.
+/* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 120 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -251,6 +271,13 @@ size_t panda_push_contact_sizeof(int which);
  * Outputs:
  *   tau[7] joint torque command
  *       unit N m|N; symbol tau; tau = J^T f^r + (1 - J^T J_bar^T) tau_0, (13), 004
+ *       checked: saturate
+ *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
+ *   tau_unsaturated[7] the torque command before the effort (and rate) limits
+ *       unit N m|N; symbol tau; the law's torque before saturation
+ *   tau_safe[7] safe torque: gravity compensation and joint damping; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
+ *       checked: safe
  *   f_r[6] force on the robot body (operational force)
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f^r; (13), 004
  *   Phi_r[6x6, column-major] robot body inverse inertia, SPD (= J M^-1 J^T)
@@ -264,7 +291,7 @@ size_t panda_push_contact_sizeof(int which);
  *   Phi_22_r[1] T2^T Phi^r T2 (d x d)
  *       unit per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a couple), 1/(kg m^2) (two couples); frame: coordinates on the columns of T2; symbol Phi_22^r; (15), 004
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_LEN 7
@@ -277,6 +304,8 @@ size_t panda_push_contact_sizeof(int which);
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_U_F_LEN 1
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_TAU_0_LEN 7
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_LEN 7
+#define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_UNSATURATED_LEN 7
+#define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_SAFE_LEN 7
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_F_R_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_R_LEN 36
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_R_ROWS 6
@@ -299,6 +328,8 @@ typedef struct {
 } panda_push_unknown_env_control_in;
 typedef struct {
   casadi_real tau[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_LEN];
+  casadi_real tau_unsaturated[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_UNSATURATED_LEN];
+  casadi_real tau_safe[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_TAU_SAFE_LEN];
   casadi_real f_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_F_R_LEN];
   casadi_real Phi_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_R_LEN];
   casadi_real b_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_B_R_LEN];
@@ -309,9 +340,9 @@ typedef struct {
 } panda_push_unknown_env_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[7];
-  casadi_real* res[8];
+  casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[258];
+  casadi_real w[270];
 } panda_push_unknown_env_control_workspace;
 /* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -356,7 +387,7 @@ size_t panda_push_unknown_env_control_sizeof(int which);
  *   f_c[6] contact force, T2 f2_c
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f^c; (12), 004
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_S1_LEN 30
@@ -429,7 +460,7 @@ size_t panda_push_unknown_env_contact_sizeof(int which);
  *   S2[6] Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1
  *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_2; S_2 = Phi T_2 (T_2^T Phi T_2)^-1, Sec. 5, 004
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_PUSH_SPECIAL_BASIS_IN_S1_LEN 30

@@ -28,10 +28,23 @@
  *   panda_rigid_plane_coupled_dynamics_eval  <= 56 bytes
  *   panda_rigid_plane_filter_measures_eval   <= 360 bytes
  *   panda_rigid_plane_environment_coordinates_eval <= 56 bytes
- *   panda_rigid_plane_force_control_eval     <= 232 bytes
+ *   panda_rigid_plane_force_control_eval     <= 184 bytes
  *
- * Status codes (negative: refused, every output zero; positive: usable but degraded, the
- * outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a degraded code.
+ * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
+ * degraded, the outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a
+ * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
+ * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
+ * PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ *
+ * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
+ * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
+ * the doc block) and, where the task sets a torque_rate_limit, first to tau_prev +- rate * dt
+ * (inputs tau_prev and dt), returning SATURATED when it clipped; tau_unsaturated holds the
+ * law's value. Such a function also outputs tau_safe = g(q) - D q_dot (gravity compensation and
+ * joint damping D from the task): on every refusal where q is finite with unit (cos, sin) pairs
+ * and q_dot is finite, tau_safe is the one output not zeroed (computed by a second small
+ * kernel, <fn>_safe, from q and q_dot alone). A control loop applies tau on a status >= 0 and
+ * tau_safe on a negative one (examples/embed).
  * The CasADi entry points behind these functions are declared in panda_rigid_plane_casadi.h (not
  * needed to use this interface).
  *
@@ -42,9 +55,11 @@
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
- *   pivot              output, else SINGULAR: the scalar output is >= 1e-12 (the smallest relative pivot)
+ *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
- *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (checked last)
+ *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
+ *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
  */
 
 #include <stddef.h>
@@ -66,12 +81,17 @@ extern "C" {
 #define PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_RIGID_PLANE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define PANDA_RIGID_PLANE_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
+#define PANDA_RIGID_PLANE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define PANDA_RIGID_PLANE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
 #define PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
+#define PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
+#define PANDA_RIGID_PLANE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 
 /* ---- Thresholds the checks use ---- */
-#define PANDA_RIGID_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted (pivot, spd, identity_plus_spd) */
+#define PANDA_RIGID_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
+#define PANDA_RIGID_PLANE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
+#define PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define PANDA_RIGID_PLANE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define PANDA_RIGID_PLANE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
 /* ---- What this folder holds ---- */
@@ -194,7 +214,7 @@ size_t panda_rigid_plane_dynamics_sizeof(int which);
  *   Y[6x3, column-major] force parameterisation: T^T Y_R = 0, Y^T T_K = 0, T_D^T Y_A nonsingular (6 x (6 - k))
  *       unit 1 or m (rows f, n) per unit of lambda_j; frame: rows: LOCAL_WORLD_ALIGNED at the operational frame, linear first; columns: coordinates on the columns of Y = [Y_A Y_R]; symbol Y = [Y_A Y_R]; (7), 003
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J M^-1 J^T, T^T T, B_E, Y_A rule, K_Y); below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_RIGID_PLANE_ENVIRONMENT_IN_S_LEN 3
@@ -262,7 +282,7 @@ size_t panda_rigid_plane_environment_sizeof(int which);
  *   s_ddot_K[3] kinematic coordinate accelerations (k)
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_K; symbol s_ddot_K; (10a), 003
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J M^-1 J^T, T^T T, B_E, Y_A rule, K_Y); below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_RIGID_PLANE_COUPLED_DYNAMICS_IN_Q_LEN 7
@@ -335,7 +355,7 @@ size_t panda_rigid_plane_coupled_dynamics_sizeof(int which);
  *   residual_F[1] relative force residual (W^-1 norm): the measured wrench outside span Y
  *       unit 1; symbol |F_m - Y lambda_m| / |F_m|; (17), 003
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J M^-1 J^T, T^T T, B_E, Y_A rule, K_Y); below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_RIGID_PLANE_FILTER_MEASURES_IN_S_LEN 3
@@ -405,7 +425,7 @@ size_t panda_rigid_plane_filter_measures_sizeof(int which);
  *       unit 1; (19), 003
  *       checked: converged
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J M^-1 J^T, T^T T, B_E, Y_A rule, K_Y); below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_RIGID_PLANE_ENVIRONMENT_COORDINATES_IN_Q_LEN 7
@@ -449,8 +469,8 @@ int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rig
 /* sizeof of panda_rigid_plane_environment_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
 
-/* ==== panda_rigid_plane_force_control(q, q_dot, s, s_dot, lambda_m, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, a_K_ref, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 232 bytes.
+/* ==== panda_rigid_plane_force_control(q, q_dot, s, s_dot, lambda_m, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_R_ref, e_K, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 184 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -485,6 +505,13 @@ size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
  * Outputs:
  *   tau[7] joint torque command
  *       unit N m|N; symbol u; (20)/(22), 003
+ *       checked: saturate
+ *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
+ *   tau_unsaturated[7] the torque command before the effort (and rate) limits
+ *       unit N m|N; symbol tau; the law's torque before saturation
+ *   tau_safe[7] safe torque: gravity compensation and joint damping; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
+ *       checked: safe
  *   a_K_ref[3] commanded s_K acceleration
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_K; symbol a_K,ref; (24), 003
  *   lambda_R_ref[3] commanded lambda_R
@@ -492,7 +519,7 @@ size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
  *   e_K[3] s_K_des - s_K
  *       unit per coordinate: m for a length, rad for an angle; frame: s_K; symbol e_K; (24), 003
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J M^-1 J^T, T^T T, B_E, Y_A rule, K_Y); below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_IN_Q_LEN 7
@@ -515,6 +542,8 @@ size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_IN_K_FR_COLS 3
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_IN_TAU_0_LEN 7
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_TAU_LEN 7
+#define PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_TAU_UNSATURATED_LEN 7
+#define PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_TAU_SAFE_LEN 7
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_A_K_REF_LEN 3
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_LAMBDA_R_REF_LEN 3
 #define PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_E_K_LEN 3
@@ -536,6 +565,8 @@ typedef struct {
 } panda_rigid_plane_force_control_in;
 typedef struct {
   casadi_real tau[PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_TAU_LEN];
+  casadi_real tau_unsaturated[PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_TAU_UNSATURATED_LEN];
+  casadi_real tau_safe[PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_TAU_SAFE_LEN];
   casadi_real a_K_ref[PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_A_K_REF_LEN];
   casadi_real lambda_R_ref[PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_LAMBDA_R_REF_LEN];
   casadi_real e_K[PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_E_K_LEN];
@@ -543,9 +574,9 @@ typedef struct {
 } panda_rigid_plane_force_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[13];
-  casadi_real* res[5];
+  casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[304];
+  casadi_real w[316];
 } panda_rigid_plane_force_control_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

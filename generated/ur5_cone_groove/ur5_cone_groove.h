@@ -25,10 +25,23 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   ur5_cone_groove_dynamics_eval            <= 72 bytes
  *   ur5_cone_groove_contact_eval             <= 56 bytes
- *   ur5_cone_groove_decoupled_control_eval   <= 120 bytes
+ *   ur5_cone_groove_decoupled_control_eval   <= 136 bytes
  *
- * Status codes (negative: refused, every output zero; positive: usable but degraded, the
- * outputs kept): see UR5_CONE_GROOVE_STATUS_* below. A refusal takes precedence over a degraded code.
+ * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
+ * degraded, the outputs kept): see UR5_CONE_GROOVE_STATUS_* below. A refusal takes precedence over a
+ * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
+ * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
+ * UR5_CONE_GROOVE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ *
+ * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
+ * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
+ * the doc block) and, where the task sets a torque_rate_limit, first to tau_prev +- rate * dt
+ * (inputs tau_prev and dt), returning SATURATED when it clipped; tau_unsaturated holds the
+ * law's value. Such a function also outputs tau_safe = g(q) - D q_dot (gravity compensation and
+ * joint damping D from the task): on every refusal where q is finite with unit (cos, sin) pairs
+ * and q_dot is finite, tau_safe is the one output not zeroed (computed by a second small
+ * kernel, <fn>_safe, from q and q_dot alone). A control loop applies tau on a status >= 0 and
+ * tau_safe on a negative one (examples/embed).
  * The CasADi entry points behind these functions are declared in ur5_cone_groove_casadi.h (not
  * needed to use this interface).
  *
@@ -39,9 +52,11 @@
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
- *   pivot              output, else SINGULAR: the scalar output is >= 1e-12 (the smallest relative pivot)
+ *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
- *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (checked last)
+ *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
+ *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
  */
 
 #include <stddef.h>
@@ -63,12 +78,17 @@ extern "C" {
 #define UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define UR5_CONE_GROOVE_STATUS_SINGULAR (-5)  /* a Cholesky pivot ratio is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
+#define UR5_CONE_GROOVE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
+#define UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
+#define UR5_CONE_GROOVE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 
 /* ---- Thresholds the checks use ---- */
-#define UR5_CONE_GROOVE_PIVOT_THRESHOLD 1e-12  /* smallest relative Cholesky pivot accepted (pivot, spd, identity_plus_spd) */
+#define UR5_CONE_GROOVE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
+#define UR5_CONE_GROOVE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
+#define UR5_CONE_GROOVE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define UR5_CONE_GROOVE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define UR5_CONE_GROOVE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
 /* ---- What this folder holds ---- */
@@ -228,8 +248,8 @@ int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in*
 /* sizeof of ur5_cone_groove_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_cone_groove_contact_sizeof(int which);
 
-/* ==== ur5_cone_groove_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 120 bytes.
+/* ==== ur5_cone_groove_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 136 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -262,6 +282,13 @@ size_t ur5_cone_groove_contact_sizeof(int which);
  * Outputs:
  *   tau[6] joint torque command
  *       unit N m|N; symbol tau; tau = J^T f + (1 - J^T J_bar^T) tau_0, (21), 000
+ *       checked: saturate
+ *       effort limits: 150.0, 150.0, 150.0, 28.0, 28.0, 28.0
+ *   tau_unsaturated[6] the torque command before the effort (and rate) limits
+ *       unit N m|N; symbol tau; the law's torque before saturation
+ *   tau_safe[6] safe torque: gravity compensation and joint damping; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
+ *       checked: safe
  *   f[6] operational force command (tau = J^T f + null space)
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f; (13), 000
  *   theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u
@@ -269,7 +296,7 @@ size_t ur5_cone_groove_contact_sizeof(int which);
  *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
- *       unit 1; min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_Q_LEN 6
@@ -295,6 +322,8 @@ size_t ur5_cone_groove_contact_sizeof(int which);
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_F_C_U_LEN 6
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_IN_TAU_0_LEN 6
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_LEN 6
+#define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_UNSATURATED_LEN 6
+#define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_SAFE_LEN 6
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_LEN 6
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
@@ -315,6 +344,8 @@ typedef struct {
 } ur5_cone_groove_decoupled_control_in;
 typedef struct {
   casadi_real tau[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_LEN];
+  casadi_real tau_unsaturated[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_UNSATURATED_LEN];
+  casadi_real tau_safe[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_TAU_SAFE_LEN];
   casadi_real f[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_LEN];
   casadi_real theta_dot_prime_cmd[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
@@ -322,9 +353,9 @@ typedef struct {
 } ur5_cone_groove_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[12];
-  casadi_real* res[5];
+  casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[215];
+  casadi_real w[223];
 } ur5_cone_groove_decoupled_control_workspace;
 /* Evaluate once; returns a UR5_CONE_GROOVE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -116,9 +116,27 @@ const casadi_int* ur5_sphere_cole_control_sparsity_out(casadi_int i);
 int ur5_sphere_cole_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_sphere_cole_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_sphere_cole_control_SZ_ARG 12
-#define ur5_sphere_cole_control_SZ_RES 9
+#define ur5_sphere_cole_control_SZ_RES 11
 #define ur5_sphere_cole_control_SZ_IW 0
 #define ur5_sphere_cole_control_SZ_W 0
+int ur5_sphere_cole_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ur5_sphere_cole_control_safe_checkout(void);
+void ur5_sphere_cole_control_safe_release(int mem);
+void ur5_sphere_cole_control_safe_incref(void);
+void ur5_sphere_cole_control_safe_decref(void);
+casadi_int ur5_sphere_cole_control_safe_n_in(void);
+casadi_int ur5_sphere_cole_control_safe_n_out(void);
+casadi_real ur5_sphere_cole_control_safe_default_in(casadi_int i);
+const char* ur5_sphere_cole_control_safe_name_in(casadi_int i);
+const char* ur5_sphere_cole_control_safe_name_out(casadi_int i);
+const casadi_int* ur5_sphere_cole_control_safe_sparsity_in(casadi_int i);
+const casadi_int* ur5_sphere_cole_control_safe_sparsity_out(casadi_int i);
+int ur5_sphere_cole_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ur5_sphere_cole_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ur5_sphere_cole_control_safe_SZ_ARG 2
+#define ur5_sphere_cole_control_safe_SZ_RES 1
+#define ur5_sphere_cole_control_safe_SZ_IW 0
+#define ur5_sphere_cole_control_safe_SZ_W 0
 void ur5_sphere__casadi_version(int* major, int* minor, int* patch);
 int ur5_sphere__casadi_int_size(void);
 int ur5_sphere__casadi_real_size(void);

@@ -134,9 +134,27 @@ const casadi_int* ur5_spring_plate_force_control_sparsity_out(casadi_int i);
 int ur5_spring_plate_force_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_spring_plate_force_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_spring_plate_force_control_SZ_ARG 16
-#define ur5_spring_plate_force_control_SZ_RES 7
+#define ur5_spring_plate_force_control_SZ_RES 9
 #define ur5_spring_plate_force_control_SZ_IW 0
 #define ur5_spring_plate_force_control_SZ_W 0
+int ur5_spring_plate_force_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ur5_spring_plate_force_control_safe_checkout(void);
+void ur5_spring_plate_force_control_safe_release(int mem);
+void ur5_spring_plate_force_control_safe_incref(void);
+void ur5_spring_plate_force_control_safe_decref(void);
+casadi_int ur5_spring_plate_force_control_safe_n_in(void);
+casadi_int ur5_spring_plate_force_control_safe_n_out(void);
+casadi_real ur5_spring_plate_force_control_safe_default_in(casadi_int i);
+const char* ur5_spring_plate_force_control_safe_name_in(casadi_int i);
+const char* ur5_spring_plate_force_control_safe_name_out(casadi_int i);
+const casadi_int* ur5_spring_plate_force_control_safe_sparsity_in(casadi_int i);
+const casadi_int* ur5_spring_plate_force_control_safe_sparsity_out(casadi_int i);
+int ur5_spring_plate_force_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ur5_spring_plate_force_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ur5_spring_plate_force_control_safe_SZ_ARG 2
+#define ur5_spring_plate_force_control_safe_SZ_RES 1
+#define ur5_spring_plate_force_control_safe_SZ_IW 0
+#define ur5_spring_plate_force_control_safe_SZ_W 0
 int ur5_spring_plate_motion_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
 int ur5_spring_plate_motion_control_checkout(void);
 void ur5_spring_plate_motion_control_release(int mem);
@@ -152,9 +170,27 @@ const casadi_int* ur5_spring_plate_motion_control_sparsity_out(casadi_int i);
 int ur5_spring_plate_motion_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_spring_plate_motion_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_spring_plate_motion_control_SZ_ARG 19
-#define ur5_spring_plate_motion_control_SZ_RES 8
+#define ur5_spring_plate_motion_control_SZ_RES 10
 #define ur5_spring_plate_motion_control_SZ_IW 0
 #define ur5_spring_plate_motion_control_SZ_W 0
+int ur5_spring_plate_motion_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int ur5_spring_plate_motion_control_safe_checkout(void);
+void ur5_spring_plate_motion_control_safe_release(int mem);
+void ur5_spring_plate_motion_control_safe_incref(void);
+void ur5_spring_plate_motion_control_safe_decref(void);
+casadi_int ur5_spring_plate_motion_control_safe_n_in(void);
+casadi_int ur5_spring_plate_motion_control_safe_n_out(void);
+casadi_real ur5_spring_plate_motion_control_safe_default_in(casadi_int i);
+const char* ur5_spring_plate_motion_control_safe_name_in(casadi_int i);
+const char* ur5_spring_plate_motion_control_safe_name_out(casadi_int i);
+const casadi_int* ur5_spring_plate_motion_control_safe_sparsity_in(casadi_int i);
+const casadi_int* ur5_spring_plate_motion_control_safe_sparsity_out(casadi_int i);
+int ur5_spring_plate_motion_control_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int ur5_spring_plate_motion_control_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define ur5_spring_plate_motion_control_safe_SZ_ARG 2
+#define ur5_spring_plate_motion_control_safe_SZ_RES 1
+#define ur5_spring_plate_motion_control_safe_SZ_IW 0
+#define ur5_spring_plate_motion_control_safe_SZ_W 0
 void ur5_spring_plate__casadi_version(int* major, int* minor, int* patch);
 int ur5_spring_plate__casadi_int_size(void);
 int ur5_spring_plate__casadi_real_size(void);
