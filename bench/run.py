@@ -235,7 +235,8 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
     timing = {str(s["name"]): s for s in lines[1:]}
     agreement = {}
     compared = {"dynamics": ["M", "h", "g", "oMf", "J", "J_dot_q_dot"],
-                "decoupled_control": ["tau", "f", "theta_dot_prime_cmd", "f_c_cmd"]}
+                # the law before saturation: Pinocchio computes no effort limits
+                "decoupled_control": ["tau_unsaturated", "f", "theta_dot_prime_cmd", "f_c_cmd"]}
     for name, ports in compared.items():
         if name not in pools:
             continue

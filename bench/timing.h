@@ -150,7 +150,7 @@ static void bench_time_calls(const char* name, bench_run run, void* ctx, long re
       long long t0 = bench_now_ns();
       int status = run(ctx, k % records);
       samples[r * calls + k] = bench_now_ns() - t0 - overhead;
-      bad += status != 0;
+      bad += status < 0;  /* refused; a degraded code (> 0: SATURATED, ...) is a valid call */
     }
   bench_count_allocs = 0;
   allocs = bench_allocs;

@@ -303,6 +303,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "unknown_env_contact": _repeated_column("S1"),
     "unknown_env_control": _repeated_column("S1"),
     "cole_control": _zero_configuration,
+    "surface_dynamics": _zero_configuration,
     "hand_control": _zero_configuration,
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
@@ -319,6 +320,7 @@ GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates"}
 CONSTANT_PIVOT = {
     # a PPP robot along a straight vertical hole: J, J_r and B are constant, the ratio is 1.
     ("cartesian3_peg", "cole_control"),
+    ("cartesian3_peg", "surface_dynamics"),
 }
 
 

@@ -278,8 +278,11 @@ def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.S
 
 
 def build_surface_dynamics(task: Task) -> Derived:
-    """surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda): Eqs. (13)-(15),
-    M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m system)."""
+    """surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio):
+    Eqs. (13)-(15), M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m
+    system). pivot_ratio: of J J^T (J^-1 = J^T (J J^T)^-1 in H and N_cal), the factorisation
+    through which the system [M H, J^T B] loses rank at a robot singularity (M is SPD, B and
+    J_r have full column rank by the surface's validation)."""
     spec = surface_spec(task)
     sig = Signature("surface_dynamics")
     q = sig.input("q", task.robot.nq, PORT_Q)
@@ -289,7 +292,7 @@ def build_surface_dynamics(task: Task) -> Derived:
     tau = sig.input("tau", task.robot.nv, Port("N m|N", "τ", "M H ü + 𝒩 = τ − Jᵀ B λ, (15), 001",
                                                "joint torque applied"))
     pose = _Pose(task, q, q_dot)
-    M, H, N_cal, B, _ = _dynamics_terms(task, pose, q_dot, u, u_dot)
+    M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)
     A = cs.horzcat(cs.mtimes(M, H), cs.mtimes(pose.J.T, B))
     x = cs.solve(A, tau - N_cal)
     sig.output("H", H, Port("entry (i, j): unit of q_i (rad|m) per unit of u_j", "H",
@@ -300,6 +303,7 @@ def build_surface_dynamics(task: Task) -> Derived:
     sig.output("u_ddot", x[:spec.r], Port(_per_u("/s^2"), "ü", "(15), 001", "surface "
                                           "parameter accelerations", frame="surface parameters"))
     sig.output("lambda", x[spec.r:], PORT_LAMBDA)
+    sig.output("pivot_ratio", pivot, PORT_PIVOT_RATIO)
     return sig.function()
 
 

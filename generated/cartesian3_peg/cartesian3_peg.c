@@ -458,10 +458,10 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_coordinates_work_bytes(casadi_in
   return 0;
 }
 
-/* cartesian3_peg_surface_dynamics:(q[3],q_dot[3],u,u_dot,tau[3])->(H[3],N_cal[3],u_ddot,lambda[2]) */
+/* cartesian3_peg_surface_dynamics:(q[3],q_dot[3],u,u_dot,tau[3])->(H[3],N_cal[3],u_ddot,lambda[2],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
-  casadi_real a0, a1;
+  casadi_real a0, a1, a2;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
@@ -471,13 +471,14 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][1]=a0;
   a0=9.8100000000000005e+00;
   if (res[1]!=0) res[1][2]=a0;
-  a1=arg[4]? arg[4][2] : 0;
-  a1=(a1-a0);
-  if (res[2]!=0) res[2][0]=a1;
-  a1=arg[4]? arg[4][0] : 0;
-  if (res[3]!=0) res[3][0]=a1;
-  a1=arg[4]? arg[4][1] : 0;
-  if (res[3]!=0) res[3][1]=a1;
+  a2=arg[4]? arg[4][2] : 0;
+  a2=(a2-a0);
+  if (res[2]!=0) res[2][0]=a2;
+  a2=arg[4]? arg[4][0] : 0;
+  if (res[3]!=0) res[3][0]=a2;
+  a2=arg[4]? arg[4][1] : 0;
+  if (res[3]!=0) res[3][1]=a2;
+  if (res[4]!=0) res[4][0]=a1;
   return 0;
 }
 
@@ -501,7 +502,7 @@ CASADI_SYMBOL_EXPORT void cartesian3_peg_surface_dynamics_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_surface_dynamics_n_in(void) { return 5;}
 
-CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_surface_dynamics_n_out(void) { return 4;}
+CASADI_SYMBOL_EXPORT casadi_int cartesian3_peg_surface_dynamics_n_out(void) { return 5;}
 
 CASADI_SYMBOL_EXPORT casadi_real cartesian3_peg_surface_dynamics_default_in(casadi_int i) {
   switch (i) {
@@ -526,6 +527,7 @@ CASADI_SYMBOL_EXPORT const char* cartesian3_peg_surface_dynamics_name_out(casadi
     case 1: return "N_cal";
     case 2: return "u_ddot";
     case 3: return "lambda";
+    case 4: return "pivot_ratio";
     default: return 0;
   }
 }
@@ -547,13 +549,14 @@ CASADI_SYMBOL_EXPORT const casadi_int* cartesian3_peg_surface_dynamics_sparsity_
     case 1: return casadi_s0;
     case 2: return casadi_s5;
     case 3: return casadi_s7;
+    case 4: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
-  if (sz_res) *sz_res = 4;
+  if (sz_res) *sz_res = 5;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -561,7 +564,7 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_dynamics_work(casadi_int *sz_arg
 
 CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 4*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 5*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -1088,9 +1091,11 @@ static void cartesian3_peg_surface_dynamics_zero(cartesian3_peg_surface_dynamics
   for (k = 0; k < 3; ++k) out->N_cal[k] = 0;
   for (k = 0; k < 1; ++k) out->u_ddot[k] = 0;
   for (k = 0; k < 2; ++k) out->lambda[k] = 0;
+  for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
 int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work) {
+  int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
@@ -1103,9 +1108,13 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
   work->res[1] = out->N_cal;
   work->res[2] = out->u_ddot;
   work->res[3] = out->lambda;
+  work->res[4] = out->pivot_ratio;
   if (cartesian3_peg_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->H, 3) || !cartesian3_peg_finite(out->N_cal, 3) || !cartesian3_peg_finite(out->u_ddot, 1) || !cartesian3_peg_finite(out->lambda, 2)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  return CARTESIAN3_PEG_STATUS_OK;
+  if (out->pivot_ratio[0] < 1e-12) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
+  if (!cartesian3_peg_finite(out->H, 3) || !cartesian3_peg_finite(out->N_cal, 3) || !cartesian3_peg_finite(out->u_ddot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->pivot_ratio, 1)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  /* degraded: the outputs are kept, the largest code wins */
+  if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
+  return status;
 }
 
 int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work, int* status) {
@@ -1115,7 +1124,7 @@ int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surf
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_surface_dynamics_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
-    if (s < worst) worst = s;
+    if (s < 0 ? s < worst : worst >= 0 && s > worst) worst = s;  /* most negative, else largest */
   }
   return worst;
 }

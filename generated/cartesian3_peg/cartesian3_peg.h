@@ -294,7 +294,7 @@ int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_s
 /* sizeof of cartesian3_peg_surface_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t cartesian3_peg_surface_coordinates_sizeof(int which);
 
-/* ==== cartesian3_peg_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda) ====
+/* ==== cartesian3_peg_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 16 bytes.
  *
  * Inputs:
@@ -317,6 +317,9 @@ size_t cartesian3_peg_surface_coordinates_sizeof(int which);
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[2] contact force parameters, f_c = B lambda
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_Q_LEN 3
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_Q_DOT_LEN 3
@@ -327,6 +330,7 @@ size_t cartesian3_peg_surface_coordinates_sizeof(int which);
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_N_CAL_LEN 3
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_U_DDOT_LEN 1
 #define CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_LAMBDA_LEN 2
+#define CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_Q_LEN];
   casadi_real q_dot[CARTESIAN3_PEG_SURFACE_DYNAMICS_IN_Q_DOT_LEN];
@@ -339,12 +343,13 @@ typedef struct {
   casadi_real N_cal[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_N_CAL_LEN];
   casadi_real u_ddot[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_U_DDOT_LEN];
   casadi_real lambda[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_LAMBDA_LEN];
+  casadi_real pivot_ratio[CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } cartesian3_peg_surface_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[5];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[3];
+  casadi_real w[4];
 } cartesian3_peg_surface_dynamics_workspace;
 /* Evaluate once; returns a CARTESIAN3_PEG_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

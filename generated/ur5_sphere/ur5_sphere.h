@@ -296,7 +296,7 @@ int ur5_sphere_surface_coordinates_eval_batch(long n, const ur5_sphere_surface_c
 /* sizeof of ur5_sphere_surface_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_sphere_surface_coordinates_sizeof(int which);
 
-/* ==== ur5_sphere_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda) ====
+/* ==== ur5_sphere_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
  *
  * Inputs:
@@ -319,6 +319,9 @@ size_t ur5_sphere_surface_coordinates_sizeof(int which);
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[3] contact force parameters, f_c = B lambda
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_LEN 6
 #define UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_DOT_LEN 6
@@ -331,6 +334,7 @@ size_t ur5_sphere_surface_coordinates_sizeof(int which);
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_N_CAL_LEN 6
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_U_DDOT_LEN 3
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_LAMBDA_LEN 3
+#define UR5_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_LEN];
   casadi_real q_dot[UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_DOT_LEN];
@@ -343,12 +347,13 @@ typedef struct {
   casadi_real N_cal[UR5_SPHERE_SURFACE_DYNAMICS_OUT_N_CAL_LEN];
   casadi_real u_ddot[UR5_SPHERE_SURFACE_DYNAMICS_OUT_U_DDOT_LEN];
   casadi_real lambda[UR5_SPHERE_SURFACE_DYNAMICS_OUT_LAMBDA_LEN];
+  casadi_real pivot_ratio[UR5_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } ur5_sphere_surface_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation */
   const casadi_real* arg[5];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[214];
+  casadi_real w[226];
 } ur5_sphere_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
