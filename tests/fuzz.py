@@ -11,7 +11,8 @@ checks the contract on every row:
 - the process exits 0 with no sanitizer report (no out-of-bounds access, no UB);
 - status 0 or a positive (degraded) status: every output finite;
 - a negative status (refused): every output zero, except the ports the contract lists as kept
-  on a refusal (``REFUSAL_KEEPS``);
+  on a refusal (``REFUSAL_KEEPS``: the safe fallback torque), which stay finite;
+- an accepted torque command (a port with the check ``saturate``) within its effort limits;
 - a status the contract does not define never appears.
 
 Input classes (per port, from the manifest's checks): ``valid`` (what the status tests accept:
@@ -37,8 +38,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
             "-fno-omit-frame-pointer")
 CLASSES = ("valid", "random", "extreme", "structured")
-REFUSAL_KEEPS: frozenset[str] = frozenset()
-"""Outputs a refused call keeps (none yet: the contract zeroes every output on a refusal)."""
+REFUSAL_KEEPS: frozenset[str] = frozenset({"tau_safe"})
+"""Outputs a refused call keeps: tau_safe, the documented safe torque (docs/safety.md)."""
 
 DRIVER = r"""
 #include <stdio.h>
@@ -82,6 +83,7 @@ class PortInfo:
     name: str
     shape: tuple[int, ...]
     checks: tuple[str, ...]
+    limits: object = None
 
     @property
     def size(self) -> int:
@@ -103,8 +105,16 @@ class PortInfo:
 
 
 def ports(entries: list[dict]) -> list[PortInfo]:
-    return [PortInfo(e["name"], tuple(int(x) for x in e["shape"]), tuple(e["checks"]))
-            for e in entries]
+    return [PortInfo(e["name"], tuple(int(x) for x in e["shape"]), tuple(e["checks"]),
+                     e.get("limits")) for e in entries]
+
+
+def _effort(port: PortInfo) -> np.ndarray | None:
+    """The effort limits of a saturated torque port (inf where a joint has none)."""
+    if "saturate" not in port.checks or not port.limits:
+        return None
+    effort = port.limits.get("effort") if isinstance(port.limits, dict) else port.limits
+    return np.array([np.inf if e is None else float(e) for e in effort])
 
 
 def _flat(port: PortInfo, value: np.ndarray) -> np.ndarray:
@@ -260,6 +270,16 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
     not_zero = refused & (out[:, ~kept] != 0).any(axis=1)
     if not_zero.any():
         failures.append(f"{not_zero.sum()} refused calls with a nonzero output")
+    if (refused[:, None] & ~np.isfinite(out[:, kept])).any():
+        failures.append("a refused call with a non-finite kept output")
+    for p, a in zip(fn_out, offsets, strict=False):
+        effort = _effort(p)
+        if effort is None:
+            continue
+        over = accepted & (np.abs(out[:, a:a + p.size]) > effort * (1 + 1e-12)).any(axis=1)
+        if over.any():
+            failures.append(f"{over.sum()} accepted calls with '{p.name}' beyond its effort "
+                            "limits")
     values, counts = np.unique(status, return_counts=True)
     return Result(task_dir.name, fn, kind, count,
                   {int(v): int(c) for v, c in zip(values, counts, strict=True)}, failures)

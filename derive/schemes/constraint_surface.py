@@ -36,6 +36,7 @@ from ..robot import (
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
+    torque_command,
 )
 from ..surfaces import SPACES, SurfaceSpec, matrix_to_casadi, to_casadi
 
@@ -108,8 +109,8 @@ PORT_E_R = Port(_U, "e_r", "e_r = u_d − u, (16), 001", "u_d - u", frame="surfa
 PORT_E_F = Port("N, N m", "e_f", "e_f = λ_d − λ, (20), 001", "lambda_d - lambda",
                 frame="coordinates on the columns of B")
 PORT_TAU = Port("N m|N", "τ", "(24), 001", "joint torque command")
-PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / |A_kk| over the Cholesky pivots d_k = L_kk^2 of "
-                        "the factorized matrices", "smallest relative Cholesky pivot (J J^T, "
+PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
+                        "of the factorized matrices", "smallest relative Cholesky pivot (J J^T, "
                         "J_r^T J_r, B^T B); below the threshold the call returns "
                         "STATUS_SINGULAR", checks=("pivot",))
 
@@ -277,8 +278,11 @@ def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.S
 
 
 def build_surface_dynamics(task: Task) -> Derived:
-    """surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda): Eqs. (13)-(15),
-    M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m system)."""
+    """surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio):
+    Eqs. (13)-(15), M H u'' + N_cal = tau - J^T B lambda solved for (u'', lambda) (an m x m
+    system). pivot_ratio: of J J^T (J^-1 = J^T (J J^T)^-1 in H and N_cal), the factorisation
+    through which the system [M H, J^T B] loses rank at a robot singularity (M is SPD, B and
+    J_r have full column rank by the surface's validation)."""
     spec = surface_spec(task)
     sig = Signature("surface_dynamics")
     q = sig.input("q", task.robot.nq, PORT_Q)
@@ -288,7 +292,7 @@ def build_surface_dynamics(task: Task) -> Derived:
     tau = sig.input("tau", task.robot.nv, Port("N m|N", "τ", "M H ü + 𝒩 = τ − Jᵀ B λ, (15), 001",
                                                "joint torque applied"))
     pose = _Pose(task, q, q_dot)
-    M, H, N_cal, B, _ = _dynamics_terms(task, pose, q_dot, u, u_dot)
+    M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)
     A = cs.horzcat(cs.mtimes(M, H), cs.mtimes(pose.J.T, B))
     x = cs.solve(A, tau - N_cal)
     sig.output("H", H, Port("entry (i, j): unit of q_i (rad|m) per unit of u_j", "H",
@@ -299,6 +303,7 @@ def build_surface_dynamics(task: Task) -> Derived:
     sig.output("u_ddot", x[:spec.r], Port(_per_u("/s^2"), "ü", "(15), 001", "surface "
                                           "parameter accelerations", frame="surface parameters"))
     sig.output("lambda", x[spec.r:], PORT_LAMBDA)
+    sig.output("pivot_ratio", pivot, PORT_PIVOT_RATIO)
     return sig.function()
 
 
@@ -330,7 +335,7 @@ def build_cole_control(task: Task) -> Derived:
     z_next = z + dt * e_f
     tau = (cs.mtimes(M, cs.mtimes(H, u_ddot_d + k_v * e_rd + k_p * e_r)) + N_cal
            + cs.mtimes(pose.J.T, cs.mtimes(B, lambda_d + k_f * z_next)))
-    sig.output("tau", tau, PORT_TAU)
+    torque_command(sig, task, q, q_dot, tau, PORT_TAU)
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
     sig.output("lambda", lam, PORT_LAMBDA)
