@@ -219,7 +219,10 @@ def assert_batch_names(fn: GeneratedFunction, bad: list[dict[str, np.ndarray]], 
     assert fn.last_batch_status[0] in _accepted(fn)
     single = fn(**samples[0])
     for p in fn.outputs:
-        assert not outs[p.name][1:].any(), p.name
+        if "safe" in p.checks:  # tau_safe is what a refusal keeps (docs/safety.md)
+            assert np.isfinite(outs[p.name][1:]).all(), p.name
+        else:
+            assert not outs[p.name][1:].any(), p.name
         assert np.array_equal(outs[p.name][0], single[p.name]), p.name
 
 
