@@ -71,6 +71,18 @@ class SurfaceSpec:
     def r(self) -> int:
         return len(self.u)
 
+    @property
+    def angle_rows(self) -> tuple[int, ...]:
+        """The rows of X that are angles (roll, pitch, yaw of a pose; none for a position)."""
+        return (3, 4, 5) if self.space == "pose" else ()
+
+    @property
+    def angle_parameters(self) -> tuple[bool, ...]:
+        """Per parameter: whether it enters an angle row of phi, so that phi is 2 pi periodic
+        in it as a pose and a difference u_d - u is taken modulo 2 pi."""
+        return tuple(any(uj in self.phi[i].free_symbols for i in self.angle_rows)
+                     for uj in self.u)
+
 
 def parse_expression(text: Any, symbols: Mapping[str, sp.Symbol], where: str,
                      error: type[ValueError] | None = None) -> sp.Expr:

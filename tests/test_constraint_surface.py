@@ -377,3 +377,27 @@ def test_numeric_B_is_continuous_across_theta_zero():
     B = [module["surface"](u=np.array([0.02, th, 0.01]), u_dot=np.zeros(3))["B"]
          for th in (1e-16, -1e-16)]
     assert np.abs(B[0] - B[1]).max() <= 1e-12
+
+
+def test_yaw_measured_across_pi_is_no_two_pi_error(tasks, modules):
+    """ur5_figure8's tool turned to a yaw of pi - 0.004 and then pi + 0.004 (measured as
+    -pi + 0.004): e_r's yaw is u_d - u modulo 2 pi on both sides (-0.138, -0.146 rad for
+    u_d = 3.0) and |tau| moves by under 1 %; without the wrap the second tick read an error of
+    6.14 rad and |tau| jumped from 34.4 to 208 N m."""
+    task, mod = tasks["ur5_figure8"], modules["ur5_figure8"]
+    plant = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
+    q = UR5_PLANE_Q
+    for yaw in np.linspace(PLANE_U[4], np.pi - 0.004, 6):
+        q = plant.place(np.r_[PLANE_U[:4], yaw], q)
+    taus = []
+    for yaw in (np.pi - 0.004, np.pi + 0.004):
+        q = plant.place(np.r_[PLANE_U[:4], yaw], q)
+        out = mod["cole_control"](
+            q=q, q_dot=np.zeros(6), u_d=np.r_[PLANE_U[:4], 3.0], u_dot_d=np.zeros(5),
+            u_ddot_d=np.zeros(5), lambda_d=np.ones(1), f_meas=np.zeros(6), z=np.zeros(1),
+            k_p=np.array([100.0]), k_v=np.array([20.0]), k_f=np.array([5.0]),
+            dt=np.array([1e-3]))
+        assert out["e_r"][4] == pytest.approx(3.0 - yaw, abs=1e-12)
+        assert out["residual"].item() < 1e-12
+        taus.append(np.linalg.norm(out["tau_unsaturated"]))
+    assert abs(taus[1] - taus[0]) < 0.01 * taus[0]

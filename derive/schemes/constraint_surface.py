@@ -148,6 +148,20 @@ def surface_terms(spec: SurfaceSpec, u: cs.SX, u_dot: cs.SX) -> tuple[cs.SX, ...
     return tuple(terms(u, u_dot))
 
 
+def wrap_entries(x: cs.SX, which: tuple[bool, ...] | tuple[int, ...]) -> cs.SX:
+    """x with the chosen entries (a mask, or row indices) wrapped to (-pi, pi] by
+    atan2(sin, cos): the difference of two angles, whatever turn each was measured in."""
+    mask = which if which and isinstance(which[0], bool) else tuple(
+        i in which for i in range(x.numel()))
+    return cs.vertcat(*[cs.atan2(cs.sin(x[i]), cs.cos(x[i])) if i < len(mask) and mask[i]
+                        else x[i] for i in range(x.numel())])
+
+
+def pose_difference(spec: SurfaceSpec, X: cs.SX, phi: cs.SX) -> cs.SX:
+    """X - phi(u) with the roll-pitch-yaw rows wrapped (a yaw of 3.15 is measured as -3.133)."""
+    return wrap_entries(X - phi, spec.angle_rows)
+
+
 def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.SX:
     """u with phi(u) = X: the closed-form inverse, or GAUSS_NEWTON_ITERATIONS steps
     u <- u + (J_r^T J_r)^-1 J_r^T (X - phi(u)) from ``u_guess``."""
@@ -162,7 +176,8 @@ def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.
                      matrix_to_casadi(spec.J_r, spec.u, u_guess)])
     for _ in range(GAUSS_NEWTON_ITERATIONS):
         phi, J_r = f(u)
-        u = u + Cholesky(cs.mtimes(J_r.T, J_r)).solve(cs.mtimes(J_r.T, X - phi))
+        u = u + Cholesky(cs.mtimes(J_r.T, J_r)).solve(
+            cs.mtimes(J_r.T, pose_difference(spec, X, phi)))
     return u
 
 
@@ -256,7 +271,7 @@ def build_surface_coordinates(task: Task) -> Derived:
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
     sig.output("X", pose.X, PORT_X)
-    sig.output("residual", cs.norm_2(pose.X - phi), PORT_RESIDUAL)
+    sig.output("residual", cs.norm_2(pose_difference(spec, pose.X, phi)), PORT_RESIDUAL)
     return sig.function()
 
 
@@ -313,10 +328,11 @@ def build_cole_control(task: Task) -> Derived:
     -> (tau, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio): Theorem 3, Eq. (24),
 
     tau = M H (u_d'' + k_v e_r' + k_p e_r) + N_cal + J^T B (lambda_d + k_f z_next),
-    e_r = u_d - u, e_f = lambda_d - lambda, z_next = z + dt e_f (the integral of e_f); u, u' from
-    the measured q, q'; lambda = (B^T B)^-1 B^T P^T f_meas from the measured wrench f_meas
-    (LWA at the frame, robot on surface). With an exact model: e_r'' + k_v e_r' + k_p e_r = 0 (19)
-    and e_f + k_f int e_f = 0 (23).
+    e_r = u_d - u (modulo 2 pi for the parameters that enter an angle of phi: a yaw measured
+    across +-pi is no 2 pi error), e_f = lambda_d - lambda, z_next = z + dt e_f (the integral of
+    e_f); u, u' from the measured q, q'; lambda = (B^T B)^-1 B^T P^T f_meas from the measured
+    wrench f_meas (LWA at the frame, robot on surface). With an exact model:
+    e_r'' + k_v e_r' + k_p e_r = 0 (19) and e_f + k_f int e_f = 0 (23).
     """
     spec = surface_spec(task)
     sig = Signature("cole_control")
@@ -330,7 +346,7 @@ def build_cole_control(task: Task) -> Derived:
     M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(pose.P_T, f_meas)))
-    e_r, e_rd = u_d - u, u_dot_d - u_dot
+    e_r, e_rd = wrap_entries(u_d - u, spec.angle_parameters), u_dot_d - u_dot
     e_f = lambda_d - lam
     z_next = z + dt * e_f
     tau = (cs.mtimes(M, cs.mtimes(H, u_ddot_d + k_v * e_rd + k_p * e_r)) + N_cal
@@ -342,7 +358,7 @@ def build_cole_control(task: Task) -> Derived:
     sig.output("e_r", e_r, PORT_E_R)
     sig.output("e_f", e_f, PORT_E_F)
     sig.output("z_next", z_next, PORT_Z_NEXT)
-    sig.output("residual", cs.norm_2(pose.X - phi), PORT_RESIDUAL)
+    sig.output("residual", cs.norm_2(pose_difference(spec, pose.X, phi)), PORT_RESIDUAL)
     sig.output("pivot_ratio", min_ratio(pivot, pivot_u, BtB.pivot_ratio), PORT_PIVOT_RATIO)
     return sig.function()
 
