@@ -377,6 +377,14 @@ def rpy_rate_matrix_inverse(gamma: cs.SX) -> cs.SX:
     )
 
 
+def wrap_angles(x: cs.SX, angles: tuple[bool, ...]) -> cs.SX:
+    """x with the entries marked in ``angles`` wrapped to (-pi, pi] by atan2(sin, cos): the
+    difference of two angles whatever turn each was measured in (a yaw of 3.15 is read as
+    -3.133)."""
+    return cs.vertcat(*[cs.atan2(cs.sin(x[i]), cs.cos(x[i])) if angles[i] else x[i]
+                        for i in range(x.numel())])
+
+
 def torque_regressor(sym: SymbolicRobot, q_dot: cs.SX, q_ddot: cs.SX) -> cs.SX:
     """Y (nv x 10 n) with tau = Y pi + armature * q_ddot, pi the stacked dynamic parameters of the
     bodies (pinocchio.Inertia.toDynamicParameters order).

@@ -37,6 +37,7 @@ from ..robot import (
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
     torque_command,
+    wrap_angles,
 )
 from ..surfaces import SPACES, SurfaceSpec, matrix_to_casadi, to_casadi
 
@@ -148,18 +149,9 @@ def surface_terms(spec: SurfaceSpec, u: cs.SX, u_dot: cs.SX) -> tuple[cs.SX, ...
     return tuple(terms(u, u_dot))
 
 
-def wrap_entries(x: cs.SX, which: tuple[bool, ...] | tuple[int, ...]) -> cs.SX:
-    """x with the chosen entries (a mask, or row indices) wrapped to (-pi, pi] by
-    atan2(sin, cos): the difference of two angles, whatever turn each was measured in."""
-    mask = which if which and isinstance(which[0], bool) else tuple(
-        i in which for i in range(x.numel()))
-    return cs.vertcat(*[cs.atan2(cs.sin(x[i]), cs.cos(x[i])) if i < len(mask) and mask[i]
-                        else x[i] for i in range(x.numel())])
-
-
 def pose_difference(spec: SurfaceSpec, X: cs.SX, phi: cs.SX) -> cs.SX:
     """X - phi(u) with the roll-pitch-yaw rows wrapped (a yaw of 3.15 is measured as -3.133)."""
-    return wrap_entries(X - phi, spec.angle_rows)
+    return wrap_angles(X - phi, tuple(i in spec.angle_rows for i in range(spec.m)))
 
 
 def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.SX:
@@ -346,7 +338,7 @@ def build_cole_control(task: Task) -> Derived:
     M, H, N_cal, B, pivot = _dynamics_terms(task, pose, q_dot, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(pose.P_T, f_meas)))
-    e_r, e_rd = wrap_entries(u_d - u, spec.angle_parameters), u_dot_d - u_dot
+    e_r, e_rd = wrap_angles(u_d - u, spec.angle_parameters), u_dot_d - u_dot
     e_f = lambda_d - lam
     z_next = z + dt * e_f
     tau = (cs.mtimes(M, cs.mtimes(H, u_ddot_d + k_v * e_rd + k_p * e_r)) + N_cal

@@ -47,8 +47,9 @@ from ..robot import (
     operational_space,
     rpy_from_rotation,
     torque_command,
+    wrap_angles,
 )
-from ..surfaces import to_casadi
+from ..surfaces import matrix_to_casadi
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -125,6 +126,13 @@ PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky piv
                         "returns STATUS_SINGULAR", checks=("pivot",))
 
 
+PORT_A_K_REF = _s_port("a_K,ref", "(24), 003", "commanded s_K acceleration", "/s^2",
+                       frame="s_K")
+PORT_LAMBDA_R_REF = Port("per column of Y_R: N or N m", "λ_R,ref", "(24), 003",
+                         "commanded lambda_R", frame="columns of Y_R")
+PORT_E_K = _s_port("e_K", "(24), 003", "s_K_des - s_K", frame="s_K")
+
+
 def _gain(symbol: str, equation: str, what: str, force: bool = False) -> Port:
     if force:
         return Port("1", symbol, equation, f"{what} force gain: symmetric, 1 + K positive "
@@ -142,7 +150,7 @@ def _gain(symbol: str, equation: str, what: str, force: bool = False) -> Port:
 class EnvironmentTerms:
     """Γ (6), T (6 x e), Ṫṡ (6), Y_A (6 x d), Y_R (6 x (6 - e)), B_E (d x d), n_E (d) at the
     (possibly numeric) s, ṡ; ``pivot_ratio``: of Tᵀ T and the Y_A rule (the geometry; B_E's
-    own is taken where B_E is used, ``B_E_chol``)."""
+    own is taken where B_E is factorised: ``environment``, ``CoupledModel.B_E_chol``)."""
 
     spec: EnvironmentSpec
     Gamma: cs.SX
@@ -166,9 +174,6 @@ class EnvironmentTerms:
     def Y(self) -> cs.SX:
         return cs.horzcat(self.Y_A, self.Y_R)
 
-    def B_E_chol(self) -> Cholesky:
-        return Cholesky(self.B_E)
-
     def TdYA_inverse_times(self, x: cs.SX) -> tuple[cs.SX, cs.SX]:
         """((T_Dᵀ Y_A)⁻¹ x, pivot): 1 x for the default rule (T_Dᵀ Y_A = 1), a normal-equation
         Cholesky solve for a given Y_A."""
@@ -177,14 +182,6 @@ class EnvironmentTerms:
         X = cs.mtimes(self.T_D.T, self.Y_A)
         K = Cholesky(cs.mtimes(X.T, X))
         return K.solve(cs.mtimes(X.T, x)), K.pivot_ratio
-
-
-def _matrix(M, symbols, values: cs.SX) -> cs.SX:
-    out = cs.SX.zeros(M.shape[0], M.shape[1])
-    for i in range(M.shape[0]):
-        for j in range(M.shape[1]):
-            out[i, j] = to_casadi(M[i, j], symbols, values)
-    return out
 
 
 def environment_terms(spec: EnvironmentSpec, s: cs.SX, s_dot: cs.SX, params: cs.SX | None
@@ -196,17 +193,17 @@ def environment_terms(spec: EnvironmentSpec, s: cs.SX, s_dot: cs.SX, params: cs.
     ps = cs.SX.sym("p", len(spec.params))
     symbols = (*spec.s, *spec.s_D_dot, *spec.params)
     values = cs.vertcat(ss, sds[:d], ps)
-    Gamma = _matrix(spec.Gamma, symbols, values)
-    T = _matrix(spec.T, symbols, values)
+    Gamma = matrix_to_casadi(spec.Gamma, symbols, values)
+    T = matrix_to_casadi(spec.T, symbols, values)
     T_dot_s_dot = cs.jtimes(cs.mtimes(T, sds), ss, sds)
     pivots = [Cholesky(cs.mtimes(T.T, T)).pivot_ratio]
     if spec.Y_R is not None:
-        Y_R = _matrix(spec.Y_R, symbols, values)
+        Y_R = matrix_to_casadi(spec.Y_R, symbols, values)
     else:
         Y_R = householder_complement(T)
     T_D, T_K = T[:, :d], T[:, d:]
     if spec.Y_A is not None:
-        Y_A = _matrix(spec.Y_A, symbols, values)
+        Y_A = matrix_to_casadi(spec.Y_A, symbols, values)
     elif d:
         W = cs.diag(cs.DM(spec.W.diagonal()))
         T_Dp = T_D
@@ -219,8 +216,8 @@ def environment_terms(spec: EnvironmentSpec, s: cs.SX, s_dot: cs.SX, params: cs.
         pivots.append(KD.pivot_ratio)
     else:
         Y_A = cs.SX.zeros(POSE_SIZE, 0)
-    B_E = _matrix(spec.B_E, symbols, values)
-    n_E = _matrix(spec.n_E, symbols, values)
+    B_E = matrix_to_casadi(spec.B_E, symbols, values)
+    n_E = matrix_to_casadi(spec.n_E, symbols, values)
     f = cs.Function("environment_terms", [ss, sds, ps],
                     [Gamma, T, T_dot_s_dot, Y_A, Y_R, B_E, n_E, min_ratio(*pivots)])
     out = f(s, s_dot, params if params is not None else cs.SX.zeros(0))
@@ -249,7 +246,14 @@ class CoupledModel:
     m_hat: cs.SX
     Q_hat: cs.SX
     K_Y: Cholesky
+    B_E_chol: Cholesky | None  # None for d = 0
     pivot_ratio: cs.SX
+
+    def environment_acceleration(self, lambda_A: cs.SX) -> cs.SX:
+        """s̈_D = B_E⁻¹ (T_Dᵀ Y_A λ_A − n_E), (10b)."""
+        env = self.env
+        assert self.B_E_chol is not None
+        return self.B_E_chol.solve(cs.mtimes(cs.mtimes(env.T_D.T, env.Y_A), lambda_A) - env.n_E)
 
     def Q_times(self, lambda_A: cs.SX, lambda_R: cs.SX, s_ddot_K: cs.SX) -> cs.SX:
         """Q [λ_A; λ_R; s̈_K] without forming Q's columns twice."""
@@ -271,8 +275,9 @@ def coupled_model(task: Task, q: cs.SX, q_dot: cs.SX, env: EnvironmentTerms) -> 
     Linv = osp.Lambda_inv
     d = env.spec.d
     pivots = [osp.pivot_ratio, env.pivot_ratio]
+    BE = None
     if d:
-        BE = env.B_E_chol()
+        BE = Cholesky(env.B_E)
         pivots.append(BE.pivot_ratio)
         Phi_e = cs.mtimes(env.T_D, BE.solve(env.T_D.T))
         m = cs.mtimes(env.T_D, BE.solve(env.n_E)) - env.T_dot_s_dot - osp.bias
@@ -290,7 +295,7 @@ def coupled_model(task: Task, q: cs.SX, q_dot: cs.SX, env: EnvironmentTerms) -> 
     Q_hat = cs.horzcat(Q_hat_D, LYR, env.T_K)
     K_Y = Cholesky(cs.mtimes(env.Y.T, cs.mtimes(Phi_e + Linv, env.Y)))
     pivots.append(K_Y.pivot_ratio)
-    return CoupledModel(env, osp, Phi_e, m, Q, m_hat, Q_hat, K_Y, min_ratio(*pivots))
+    return CoupledModel(env, osp, Phi_e, m, Q, m_hat, Q_hat, K_Y, BE, min_ratio(*pivots))
 
 
 def _split(spec: EnvironmentSpec, x: cs.SX) -> tuple[cs.SX, cs.SX]:
@@ -325,7 +330,7 @@ def build_environment(task: Task) -> Derived:
                                 frame="rows: " + LWA + "; columns: " + _ON_Y))
     pivot = env.pivot_ratio
     if spec.d:
-        pivot = min_ratio(pivot, env.B_E_chol().pivot_ratio)
+        pivot = min_ratio(pivot, Cholesky(env.B_E).pivot_ratio)
         sig.output("B_E", env.B_E, Port("kg|kg m^2 per coordinate pair", "B_E(s_D)", "(8b), 003",
                                         "environment inertia (d x d)", frame="s_D"))
         sig.output("n_E", env.n_E, Port("N|N m per coordinate", "n_E(s_D, ṡ_D)", "(8b), 003",
@@ -385,10 +390,9 @@ def build_coupled_dynamics(task: Task) -> Derived:
                    _s_port("s̈_K", "(10a), 003", "kinematic coordinate accelerations (k)",
                            "/s^2", frame="s_K"))
     if spec.d:
-        s_ddot_D = Cholesky(env.B_E).solve(cs.mtimes(cs.mtimes(env.T_D.T, env.Y_A), lambda_A)
-                                           - env.n_E)
-        sig.output("s_ddot_D", s_ddot_D, _s_port("s̈_D", "(10b), 003", "dynamic coordinate "
-                                                  "accelerations (d)", "/s^2", frame="s_D"))
+        sig.output("s_ddot_D", cm.environment_acceleration(lambda_A),
+                   _s_port("s̈_D", "(10b), 003", "dynamic coordinate accelerations (d)",
+                           "/s^2", frame="s_D"))
     sig.output("pivot_ratio", min_ratio(*pivots), PORT_PIVOT_RATIO)
     return sig.function()
 
@@ -436,10 +440,6 @@ def build_filter_measures(task: Task) -> Derived:
     return sig.function()
 
 
-def _wrap(x: cs.SX) -> cs.SX:
-    return cs.atan2(cs.sin(x), cs.cos(x))
-
-
 def build_environment_coordinates(task: Task) -> Derived:
     """environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations,
     converged, pivot_ratio): (18)–(19) as GAUSS_NEWTON_ITERATIONS steps
@@ -464,13 +464,13 @@ def build_environment_coordinates(task: Task) -> Derived:
     p_m = cs.vertcat(oMf.p, rpy_from_rotation(oMf.R))
     v = cs.mtimes(sym.frame_jacobian(), q_dot)
     ss = cs.SX.sym("s", spec.e)
-    Gamma = _matrix(spec.Gamma, spec.s, ss)
+    Gamma = matrix_to_casadi(spec.Gamma, spec.s, ss)
     fit = cs.Function("gamma", [ss], [Gamma, cs.jacobian(Gamma, ss)])
 
     def error(s: cs.SX) -> tuple[cs.SX, cs.SX]:
         G, G_s = fit(s)
         delta = p_m - G
-        return cs.vertcat(delta[:3], _wrap(delta[3:])), G_s
+        return wrap_angles(delta, (False,) * 3 + (True,) * 3), G_s
 
     s, pivots, iterations, step = s_guess, [], cs.SX(0), cs.SX(0)
     for _ in range(GAUSS_NEWTON_ITERATIONS):
@@ -588,24 +588,19 @@ def build_force_control(task: Task) -> Derived:
                    _torque(cm, cm.Q_times(lambda_A_ref, lambda_R_ref, a_K) - cm.m, tau_0),
                    PORT_TAU)
     if k:
-        sig.output("a_K_ref", a_K, _s_port("a_K,ref", "(24), 003", "commanded s_K acceleration",
-                                           "/s^2", frame="s_K"))
+        sig.output("a_K_ref", a_K, PORT_A_K_REF)
     if d:
         sig.output("lambda_A_ref", lambda_A_ref, Port("N per m of s_D, N m per rad", "λ_A,ref",
                                                       "(25), 003", "commanded lambda_A",
                                                       frame="columns of Y_A"))
-        s_ddot_D = Cholesky(env.B_E).solve(
-            cs.mtimes(cs.mtimes(env.T_D.T, env.Y_A), lambda_A_ref) - env.n_E)
-        sig.output("s_ddot_D", s_ddot_D, _s_port("s̈_D", "(21), 003", "the environment's "
-                                                  "acceleration under lambda_A_ref (the "
-                                                  "unobserved dynamics of (21))", "/s^2",
-                                                  frame="s_D"))
+        sig.output("s_ddot_D", cm.environment_acceleration(lambda_A_ref),
+                   _s_port("s̈_D", "(21), 003", "the environment's acceleration under "
+                           "lambda_A_ref (the unobserved dynamics of (21))", "/s^2",
+                           frame="s_D"))
     if r:
-        sig.output("lambda_R_ref", lambda_R_ref, Port("per column of Y_R: N or N m", "λ_R,ref",
-                                                      "(24), 003", "commanded lambda_R",
-                                                      frame="columns of Y_R"))
+        sig.output("lambda_R_ref", lambda_R_ref, PORT_LAMBDA_R_REF)
     if k:
-        sig.output("e_K", e_K, _s_port("e_K", "(24), 003", "s_K_des - s_K", frame="s_K"))
+        sig.output("e_K", e_K, PORT_E_K)
     sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
     return sig.function()
 
@@ -638,12 +633,9 @@ def build_motion_control(task: Task) -> Derived:
     sig.output("a_D_ref", a_D, _s_port("a_D,ref", "(26), 003", "commanded s_D acceleration",
                                        "/s^2", frame="s_D"))
     if k:
-        sig.output("a_K_ref", a_K, _s_port("a_K,ref", "(24), 003", "commanded s_K acceleration",
-                                           "/s^2", frame="s_K"))
+        sig.output("a_K_ref", a_K, PORT_A_K_REF)
     if r:
-        sig.output("lambda_R_ref", lambda_R_ref, Port("per column of Y_R: N or N m", "λ_R,ref",
-                                                      "(24), 003", "commanded lambda_R",
-                                                      frame="columns of Y_R"))
+        sig.output("lambda_R_ref", lambda_R_ref, PORT_LAMBDA_R_REF)
     lambda_A, _ = env.TdYA_inverse_times(env.n_E + cs.mtimes(env.B_E, a_D))
     sig.output("lambda_A", lambda_A, Port("N per m of s_D, N m per rad", "λ_A", "(23), 003",
                                           "the active force the commanded motion takes, "
@@ -651,7 +643,7 @@ def build_motion_control(task: Task) -> Derived:
                                           frame="columns of Y_A"))
     sig.output("e_D", e_D, _s_port("e_D", "(26), 003", "s_D_des - s_D", frame="s_D"))
     if k:
-        sig.output("e_K", e_K, _s_port("e_K", "(24), 003", "s_K_des - s_K", frame="s_K"))
+        sig.output("e_K", e_K, PORT_E_K)
     sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
     return sig.function()
 

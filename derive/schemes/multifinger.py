@@ -51,6 +51,7 @@ from ..robot import (
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
     torque_command,
+    wrap_angles,
 )
 from ..spatial import skew
 from .constraint_surface import (
@@ -65,7 +66,6 @@ from .constraint_surface import (
     measure_coordinates,
     surface_spec,
     surface_terms,
-    wrap_entries,
 )
 
 if TYPE_CHECKING:
@@ -239,7 +239,7 @@ def build_hand_control(task: Task) -> Derived:
     _, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
-    e_r, e_f = wrap_entries(u_d - u, spec.angle_parameters), lambda_d - lam
+    e_r, e_f = wrap_angles(u_d - u, spec.angle_parameters), lambda_d - lam
     z_next = z + dt * e_f
     w = u_ddot_d + k_v * (u_dot_d - u_dot) + k_p * e_r
     Y_dot = cs.mtimes(g.U_bar_inv, cs.mtimes(J_r, w) + J_r_dot_u_dot - g.U_bar_dot_Y)
