@@ -1,8 +1,9 @@
 """`make bench`: the generated C against Pinocchio's C++, in one run, on this machine.
 
 1. For every task folder in generated/: a pool of random inputs per function (seeded; q from
-   pinocchio.randomConfiguration, SPD matrices where a port must be symmetric, positive values
-   where it must be positive, each draw kept only if the generated function returns OK), then
+   pinocchio.randomConfiguration, SPD matrices where a port must be symmetric or (semi-)definite,
+   positive values where it must be positive, dt = 1 ms, each draw kept only if the generated
+   function returns OK), then
    bench/harness.c times every function's typed entry point <task>_<fn>_eval.
 2. For every task with `dynamics` (and `decoupled_control`): bench/pinocchio_pipeline.cpp,
    built against the pin wheel's headers and library, computes the same quantities on the same
@@ -72,10 +73,14 @@ def draw_inputs(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generato
         if port.name == "q":
             value = pin.randomConfiguration(model, -np.pi * np.ones(model.nq),
                                             np.pi * np.ones(model.nq))
-        elif port.symmetric or port.spd or port.identity_plus_spd:
+        elif port.symmetric or port.spd or port.identity_plus_spd or "psd" in port.checks:
             value = _spd(rng, port.shape[0])
         elif port.positive:
             value = rng.uniform(0.5, 2.0, port.shape)
+        elif port.bounds is not None:  # a sample time: the 1 kHz tick
+            value = np.clip(np.full(port.shape, 1e-3), *port.bounds)
+        elif port.nonnegative:
+            value = rng.uniform(0.0, 1.0, port.shape)
         else:
             value = rng.standard_normal(port.shape)
         values[port.name] = np.asarray(value, dtype=float).reshape(port.shape)

@@ -51,11 +51,14 @@ import jinja2
 
 from hybridgen.runtime.core import contract, integrity
 from hybridgen.runtime.core.contract import (
+    DT_RANGE,
     NEAR_SINGULAR_THRESHOLD,
     PIVOT_THRESHOLD,
+    PSD_TOLERANCE,
     SINGULAR_THRESHOLD,
     STATUSES,
     SYMMETRY_TOLERANCE,
+    TINY_INPUT,
     UNIT_NORM_TOLERANCE,
 )
 
@@ -226,6 +229,11 @@ class CodegenContext:
         return [(fn.name_out(k), fn.sparsity_out(k), reg.ports[fn.name_out(k)])
                 for k in range(fn.n_out())]
 
+    def _continuous(self) -> bool:
+        """Whether the robot has a continuous joint (q then holds (cos, sin) pairs)."""
+        joints = self.manifest_header.get("robot", {}).get("joints", [])
+        return any(j["kind"] == "continuous" for j in joints)
+
     def _port_context(self, reg: Registered, inputs: bool) -> list[dict[str, Any]]:
         result = []
         macros: set[str] = set()
@@ -245,7 +253,14 @@ class CodegenContext:
                 "symbol": c_text.ascii(port.symbol), "equation": c_text.ascii(port.equation),
                 "description": port.description, "checks": ", ".join(port.checks),
                 "symmetric": port.symmetric, "positive": port.positive, "pivot": port.pivot,
+                "nonnegative": port.nonnegative, "range": port.range, "psd": port.psd,
+                "lower": repr(float(port.bounds[0])) if port.bounds else None,
+                "upper": repr(float(port.bounds[1])) if port.bounds else None,
+                "unit_pairs": inputs and name == "q" and self._continuous(),
                 "spd": port.spd, "identity_plus_spd": port.identity_plus_spd,
+                "condition": port.condition, "residual": port.residual,
+                "tolerance": repr(float(port.tolerance)) if port.tolerance is not None else None,
+                "margin": port.margin,
                 "converged": port.converged, "saturate": port.saturate, "safe": port.safe,
                 "limits": [_c_limit(None if x == float("inf") else x, "INFINITY")
                            for x in port.limits],
@@ -274,7 +289,8 @@ class CodegenContext:
                 "outputs": outputs,
                 # a positive (degraded) status is possible: the batch returns the largest code
                 # where none is negative (the same rule; the loop is simpler where it is not)
-                "degrades": any(p["converged"] or p["pivot"] or p["saturate"] for p in outputs),
+                "degrades": any(p["converged"] or p["pivot"] or p["saturate"] or p["residual"]
+                                or p["margin"] for p in outputs),
                 "safe": None if safe is None else {
                     "c_name": safe.name(),
                     "output": next(p["name"] for p in outputs if p["safe"]),
@@ -298,8 +314,14 @@ class CodegenContext:
             "uses_safe": any(f["safe"] is not None for f in functions),
             "symmetry_tolerance": repr(SYMMETRY_TOLERANCE),
             "uses_positive": any(p["positive"] for p in ports),
+            "uses_nonnegative": any(p["nonnegative"] for p in ports),
+            "uses_range": any(p["range"] for p in ports),
+            "uses_psd": any(p["psd"] for p in ports),
+            "uses_unit_pairs": any(p["unit_pairs"] for p in ports),
+            "psd_tolerance": repr(PSD_TOLERANCE), "tiny_input": repr(TINY_INPUT),
+            "dt_min": repr(DT_RANGE[0]), "dt_max": repr(DT_RANGE[1]),
             "uses_symmetric": any(p["symmetric"] for p in ports),
-            "uses_spd": any(p["spd"] or p["identity_plus_spd"] for p in ports),
+            "uses_spd": any(p["spd"] or p["identity_plus_spd"] or p["psd"] for p in ports),
             "nq": robot["nq"], "nv": robot["nv"],
             "frame": robot["frame"], "robot_source": robot["source"],
             "joints": [{**j, "lower": _c_limit(j["limits"]["lower"], "-INFINITY"),
@@ -309,7 +331,8 @@ class CodegenContext:
                        for j in robot["joints"]],
             "contact_rank": self.manifest_header.get("contact", {}).get("rank"),
             "stack": {"compiler": stack.compiler if stack else "no compiler (not measured)",
-                      "chain": "_eval -> <task>_<fn> -> casadi_f<k> -> helper"},
+                      "chain": "_eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> "
+                               "checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper"},
         }
 
     # --- manifest ---------------------------------------------------------------------------
@@ -328,6 +351,8 @@ class CodegenContext:
                 "checks": list(port.checks),
                 **({"limits": [x if x != float("inf") else None for x in port.limits],
                     "rate_limit": port.rate_limit} if port.saturate else {}),
+                **({"bounds": list(port.bounds)} if port.bounds else {}),
+                **({"tolerance": port.tolerance} if port.residual else {}),
             }
             for name, sp, port in self._ports(reg, inputs)
         ]
@@ -359,8 +384,10 @@ class CodegenContext:
                 role: {"name": pattern.format(self.name)}
                 for role, pattern in integrity.FILE_ROLES.items()},
             "stack_usage": {"compiler": stack.compiler if stack else None,
-                            "method": "sum of -fstack-usage frames along _eval -> "
-                                      "<task>_<fn> -> casadi_f<k> -> largest helper"},
+                            "method": "the _eval frame plus the larger of two sums of "
+                                      "-fstack-usage frames: <task>_<fn> -> casadi_f<k> -> "
+                                      "largest helper, and every typed helper + _refuse -> "
+                                      "<task>_<fn>_safe -> casadi_f<m> -> largest helper"},
             "functions": functions,
         }
 

@@ -41,17 +41,27 @@ class Port:
     expressed in (ASCII, empty for joint-space and scalar quantities); ``checks``: the contract
     checks (``hybridgen.runtime.core.contract.PORT_CHECKS``) the generated wrapper applies:
     inputs ``symmetric`` (a square input that must be symmetric: an inertia, a metric),
-    ``positive`` (every entry > 0: gains whose sign the stability conditions fix, a sample
-    time), ``spd`` (a square input that must be symmetric positive definite: gain matrices
-    K_P, K_V) and ``identity_plus_spd`` (a square K, symmetric with I + K positive definite:
-    force gains K_F, for which (I + K_F) e = 0 must force e = 0; K_F = 0 passes); outputs
-    ``pivot`` (the smallest relative pivot: below the threshold the call returns
-    STATUS_SINGULAR, below the near-singular one the positive STATUS_NEAR_SINGULAR),
+    ``positive`` (every entry > 0: gains whose sign the stability conditions fix),
+    ``nonnegative`` (every entry >= 0: a unilateral contact force, a gain that may be zero),
+    ``range`` (every entry within ``bounds``, closed: a sample time within
+    contract.DT_RANGE), ``psd`` (symmetric positive semi-definite up to rounding: an
+    environment's inverse inertia), ``spd`` (a square input that must be symmetric positive
+    definite: gain matrices K_P, K_V) and ``identity_plus_spd`` (a square K, symmetric with
+    I + K positive definite: force gains K_F, for which (I + K_F) e = 0 must force e = 0;
+    K_F = 0 passes); outputs
+    ``condition`` (a scalar the kernel computes from the inputs, > 0 when a precondition holds,
+    e.g. N^T T = 0 within tolerance or a gain inside its derived region: else the call returns
+    STATUS_INVALID_INPUT, outputs zero but tau_safe), ``pivot`` (the smallest relative pivot:
+    below the threshold the call returns STATUS_SINGULAR, below the near-singular one the
+    positive STATUS_NEAR_SINGULAR),
     ``converged`` (a scalar, 1 when a fixed-iteration solve reached its tolerance: otherwise
     the call returns the positive STATUS_NOT_CONVERGED and keeps the outputs), ``saturate`` (a
     joint torque command: the wrapper clips entry k to +-``limits[k]`` (inf: none) and, where
     ``rate_limit`` is set, to tau_prev +- rate_limit dt, returning the positive
     STATUS_SATURATED when it clipped; the function also outputs ``<name>_unsaturated``) and
+    ``residual`` (a scalar residual of the measured state against the task's model, with its
+    ``tolerance``: above it the positive STATUS_OFF_MODEL, outputs kept), ``margin`` (a scalar,
+    >= 0 when a requested margin was met: else the positive STATUS_MARGIN_NOT_REACHED) and
     ``safe`` (``tau_safe``, the output a refusal keeps; docs/safety.md).
     """
 
@@ -63,6 +73,8 @@ class Port:
     checks: tuple[str, ...] = ()
     limits: tuple[float, ...] = ()  # a saturate output: per entry, +-limits[k] (inf: none)
     rate_limit: float | None = None  # a saturate output: |tau - tau_prev| <= rate_limit dt
+    bounds: tuple[float, float] | None = None  # a range input: lower <= x <= upper
+    tolerance: float | None = None  # a residual output: passes while <= tolerance
 
     def __post_init__(self) -> None:
         for name in ("unit", "description", "frame"):
@@ -73,6 +85,14 @@ class Port:
         for check in self.checks:
             if check not in known:
                 raise ValueError(f"Port check {check!r} is not in the contract ({known})")
+        if self.range != (self.bounds is not None) or (
+                self.bounds is not None and not self.bounds[0] <= self.bounds[1]):
+            raise ValueError(f"a range Port needs bounds = (lower, upper), lower <= upper, and "
+                             f"only a range Port has bounds: {self.checks}, {self.bounds}")
+        if self.residual != (self.tolerance is not None) or (
+                self.tolerance is not None and not self.tolerance > 0):
+            raise ValueError(f"a residual Port needs a tolerance > 0, and only a residual Port "
+                             f"has one: {self.checks}, {self.tolerance}")
 
     @property
     def symmetric(self) -> bool:
@@ -81,6 +101,18 @@ class Port:
     @property
     def positive(self) -> bool:
         return "positive" in self.checks
+
+    @property
+    def nonnegative(self) -> bool:
+        return "nonnegative" in self.checks
+
+    @property
+    def range(self) -> bool:
+        return "range" in self.checks
+
+    @property
+    def psd(self) -> bool:
+        return "psd" in self.checks
 
     @property
     def spd(self) -> bool:
@@ -95,8 +127,20 @@ class Port:
         return "pivot" in self.checks
 
     @property
+    def condition(self) -> bool:
+        return "condition" in self.checks
+
+    @property
     def converged(self) -> bool:
         return "converged" in self.checks
+
+    @property
+    def residual(self) -> bool:
+        return "residual" in self.checks
+
+    @property
+    def margin(self) -> bool:
+        return "margin" in self.checks
 
     @property
     def saturate(self) -> bool:
@@ -144,7 +188,7 @@ class Signature:
             columns = cols
         if port is None:
             raise TypeError(f"{self.name}: input '{name}' needs its Port")
-        for check in ("symmetric", "spd", "identity_plus_spd"):
+        for check in ("symmetric", "psd", "spd", "identity_plus_spd"):
             if check in port.checks and rows != columns:
                 raise ValueError(f"{self.name}: {check} input '{name}' must be square, "
                                  f"got {rows} x {columns}")
@@ -155,7 +199,7 @@ class Signature:
     def output(self, name: str, expr: cs.SX | float, port: Port) -> None:
         """Output ``name`` = ``expr`` (densified: fixed layouts for the typed C interface)."""
         expr = cs.SX(expr)
-        for check in ("pivot", "converged"):
+        for check in ("condition", "pivot", "converged", "residual", "margin"):
             if check in port.checks and expr.numel() != 1:
                 raise ValueError(f"{self.name}: {check} output '{name}' must be a scalar, "
                                  f"got {expr.size1()} x {expr.size2()}")

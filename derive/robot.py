@@ -36,6 +36,8 @@ import casadi as cs
 import numpy as np
 import pinocchio as pin
 
+from hybridgen.runtime.core.contract import DT_RANGE
+
 from .linalg import Cholesky, min_ratio
 from .models import JointInfo, Robot
 from .ports import Derivation, Derived, Port, Signature
@@ -455,7 +457,7 @@ from the sampled damper's stability limit D dt / M < 2 at 1 kHz (0.02)."""
 PORT_TAU_PREV = Port("N m|N", "τ_prev", "|τ − τ_prev| ≤ r Δt (torque_rate_limit r)",
                      "the torque command of the previous tick (rate limit)")
 PORT_DT_RATE = Port("s", "Δt", "|τ − τ_prev| ≤ r Δt", "sample time of the control loop",
-                    checks=("positive",))
+                    checks=("range",), bounds=DT_RANGE)
 PORT_TAU_UNSATURATED = Port("N m|N", "τ", "the law's torque before saturation",
                             "the torque command before the effort (and rate) limits")
 PORT_TAU_SAFE = Port("N m|N", "τ_safe", "τ_safe = g(q) − D q̇",

@@ -1,10 +1,14 @@
 """Stack use of each generated ``*_eval``, measured with the compiler's -fstack-usage.
 
 The generated C has no recursion and no VLAs, so each call's stack is bounded by the frames
-along its call chain: ``<task>_<fn>_eval`` -> the CasADi entry point ``<task>_<fn>`` -> its
-kernel ``casadi_f<k>`` -> the largest static helper. The bound reported is the sum of those
-frames as the compiler (gcc or clang, -O2) states them in its .su file; frames of functions
-it inlined are already part of their callers'. A frame marked "dynamic" is an error.
+along its call chains: ``<task>_<fn>_eval`` -> the CasADi entry point ``<task>_<fn>`` -> its
+kernel ``casadi_f<k>`` -> the largest static helper, or (the checks and a refusal)
+``_eval`` -> the typed helpers (input checks, ``_refuse``) -> the safe kernel
+``<task>_<fn>_safe`` -> its ``casadi_f<m>`` -> the largest static helper. The bound reported is
+the ``_eval`` frame plus the larger of the two chains, each the sum of its frames as the
+compiler (gcc or clang, -O2) states them in its .su file (the typed helpers all summed);
+frames of functions it inlined are already part of their callers'. A frame marked "dynamic"
+is an error.
 
 The -O2 compile this takes (about 1-3 s for a contact task) is cached in the build cache
 (``runtime.core.build.cache_dir``) under the sha256 of the source, the compiler and the flags,
@@ -25,6 +29,12 @@ from pathlib import Path
 from hybridgen.runtime.core.build import BuildError, cache_dir, compiler
 
 FLAGS = ("-std=c99", "-O2", "-fstack-usage", "-c")
+TYPED_HELPERS = ("_finite", "_tiny", "_flush", "_unit_pairs", "_positive", "_nonnegative",
+                 "_in_range", "_symmetric", "_spd", "_psd", "_q_valid")
+"""Suffixes of the typed interface's static helpers shared by a task's functions (called from
+an ``_eval``, or from one another: their frames are summed, an upper bound on any chain)."""
+OWN_HELPERS = ("zero", "clip_safe", "refuse")
+"""The per-function helpers ``<task>_<fn>_<name>`` (the refusal path calls the safe kernel)."""
 
 
 @dataclass(frozen=True)
@@ -91,10 +101,16 @@ def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
     helpers = max((size for name, size in frames.items()
                    if name.startswith("casadi_") and not re.fullmatch(r"casadi_f\d+", name)),
                   default=0)
+    shared = sum(size for name, size in frames.items() if name.endswith(TYPED_HELPERS))
+
+    def chain(entry: str) -> int:
+        return frames.get(entry, 0) + frames.get(kernels[entry], 0) + helpers
+
     result = {}
     for entry, eval_name in entry_points.items():
         if entry not in kernels:
             raise BuildError(f"{c_file}: no CasADi entry point {entry} -> casadi_f<k> found")
-        chain = frames.get(entry, 0) + frames.get(kernels[entry], 0) + helpers
-        result[eval_name] = frames.get(eval_name, 0) + chain
+        own = sum(frames.get(f"{entry}_{name}", 0) for name in OWN_HELPERS)
+        safe = chain(f"{entry}_safe") if f"{entry}_safe" in kernels else 0
+        result[eval_name] = frames.get(eval_name, 0) + max(chain(entry), shared + own + safe)
     return result

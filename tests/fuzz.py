@@ -16,7 +16,8 @@ checks the contract on every row:
 - a status the contract does not define never appears.
 
 Input classes (per port, from the manifest's checks): ``valid`` (what the status tests accept:
-SPD for symmetric/spd/identity_plus_spd inputs, [0.5, 2] for positive ones, [-1, 1] else),
+SPD for symmetric/psd/spd/identity_plus_spd inputs, [0.5, 2] for positive ones, the range of
+a range input, [0, 1] for nonnegative ones, [-1, 1] else; q with unit (cos, sin) pairs),
 ``random`` (signed log-uniform magnitudes 1e-3..1e3), ``extreme`` (entries drawn from 0, -0,
 +-1e-310 (subnormal), +-1e300, +-Inf, NaN, mixed into valid rows) and ``structured`` (matrices
 of rank one less than full, repeated or zero columns, SPD with one eigenvalue 1e-14, huge
@@ -84,6 +85,7 @@ class PortInfo:
     shape: tuple[int, ...]
     checks: tuple[str, ...]
     limits: object = None
+    bounds: tuple[float, float] | None = None  # a range input's closed range
 
     @property
     def size(self) -> int:
@@ -101,12 +103,13 @@ class PortInfo:
 
     @property
     def definite(self) -> bool:
-        return bool({"symmetric", "spd", "identity_plus_spd"} & set(self.checks))
+        return bool({"symmetric", "psd", "spd", "identity_plus_spd"} & set(self.checks))
 
 
 def ports(entries: list[dict]) -> list[PortInfo]:
     return [PortInfo(e["name"], tuple(int(x) for x in e["shape"]), tuple(e["checks"]),
-                     e.get("limits")) for e in entries]
+                     e.get("limits"), tuple(e["bounds"]) if "bounds" in e else None)
+            for e in entries]
 
 
 def _effort(port: PortInfo) -> np.ndarray | None:
@@ -132,7 +135,21 @@ def _valid(port: PortInfo, rng: np.random.Generator) -> np.ndarray:
         return _spd(rng, port.n).reshape(port.shape)
     if "positive" in port.checks:
         return rng.uniform(0.5, 2.0, port.shape)
+    if port.bounds is not None:
+        return rng.uniform(*port.bounds, port.shape)
+    if "nonnegative" in port.checks:
+        return rng.uniform(0.0, 1.0, port.shape)
     return rng.uniform(-1.0, 1.0, port.shape)
+
+
+def _unit_pairs(q: np.ndarray, pairs: tuple[int, ...]) -> np.ndarray:
+    """q with the (cos, sin) pair at each index in ``pairs`` scaled to unit norm (a valid
+    configuration of a robot with continuous joints)."""
+    q = np.array(q, dtype=float).reshape(-1)
+    for i in pairs:
+        norm = np.hypot(q[i], q[i + 1])
+        q[i : i + 2] = q[i : i + 2] / norm if norm > 0 else (1.0, 0.0)
+    return q
 
 
 def _random(port: PortInfo, rng: np.random.Generator) -> np.ndarray:
@@ -182,10 +199,11 @@ GENERATORS = {"valid": _valid, "random": _random, "extreme": _extreme,
               "structured": _structured}
 
 
-def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int) -> np.ndarray:
+def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int,
+           pairs: tuple[int, ...] = ()) -> np.ndarray:
     """count flat input rows of class ``kind``: in every row one port (``random``,
     ``extreme``, ``structured``) or every port (``valid``) is drawn from the class, the others
-    valid."""
+    valid (a valid q with unit (cos, sin) pairs at ``pairs``, the continuous joints)."""
     rng = np.random.default_rng(seed)
     rows = np.empty((count, sum(p.size for p in fn_ports)))
     for r in range(count):
@@ -193,7 +211,10 @@ def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int) -> np.nda
         parts = []
         for i, port in enumerate(fn_ports):
             draw = GENERATORS[kind] if (kind == "valid" or i == target) else _valid
-            parts.append(_flat(port, draw(port, rng)))
+            value = draw(port, rng)
+            if port.name == "q" and draw is _valid:
+                value = _unit_pairs(value, pairs)
+            parts.append(_flat(port, value))
         rows[r] = np.concatenate(parts)
     return rows
 
@@ -239,7 +260,8 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
     spec = manifest["functions"][fn]
     codes = {int(c) for c in manifest["contract"]["status_codes"]}
     fn_in, fn_out = ports(spec["inputs"]), ports(spec["outputs"])
-    rows = inputs(fn_in, kind, count, seed)
+    pairs = tuple(j["idx_q"] for j in manifest["robot"]["joints"] if j["kind"] == "continuous")
+    rows = inputs(fn_in, kind, count, seed, pairs)
     binary = driver(task_dir, build_dir)
     which = list(manifest["functions"]).index(fn)
     src = build_dir / f"{task_dir.name}_{fn}_{kind}.in"

@@ -264,7 +264,8 @@ def test_gains_outside_the_stability_region_are_refused(modules, gain):
                 k_p=np.array([100.0]), k_v=np.array([20.0]), k_f=np.array([5.0]),
                 dt=np.array([1e-3]))
     args[gain] = np.array([0.0])
-    with pytest.raises(InputError, match=f"input '{gain}' must be positive"):
+    rule = r"must be within \[1e-06, 0.1\]" if gain == "dt" else "must be positive"
+    with pytest.raises(InputError, match=f"input '{gain}' {rule}"):
         modules["ur5_sphere"]["cole_control"](**args)
     batch = {k: np.asarray(v)[None] for k, v in args.items()}
     with pytest.raises(StatusError) as err:

@@ -41,7 +41,11 @@ def assert_carries_the_contract(folder: Path) -> None:
     if "_STATUS_SINGULAR" in source.split("/* ---- hybridgen typed interface", 1)[1]:
         assert f"[0] < {contract.SINGULAR_THRESHOLD!r}) " in source
     if "_symmetric(const" in source:
-        assert f"<= {contract.SYMMETRY_TOLERANCE!r} * (fabs" in source
+        assert f"<= {contract.SYMMETRY_TOLERANCE!r} * scale;" in source
+    if "_psd(const" in source:
+        assert f"? {contract.PSD_TOLERANCE!r} * scale : 1.0" in source
+    if "_tiny(const" in source:
+        assert f"fabs(x[k]) < {contract.TINY_INPUT!r};" in source
     if "_spd(const" in source:
         assert f"!(d >= {contract.PIVOT_THRESHOLD!r} * (a[j + n * j] + shift))" in source
     for spec in manifest["functions"].values():
@@ -53,9 +57,24 @@ def assert_carries_the_contract(folder: Path) -> None:
         assert wrapper
         body = wrapper.group(0)
         for port in spec["inputs"]:
-            for check, shift in (("spd", "0.0"), ("identity_plus_spd", "1.0")):
-                call = f"_spd(in->{port['name']}, {port['shape'][0]}, {shift}, l)"
-                assert (call in body) == (check in port["checks"]), (port["name"], check)
+            name, numel = port["name"], int(np.prod(port["shape"]))
+            calls = {"spd": f"_spd(in->{name}, {port['shape'][0]}, 0.0, l)",
+                     "identity_plus_spd": f"_spd(in->{name}, {port['shape'][0]}, 1.0, l)",
+                     "psd": f"_psd(in->{name}, {port['shape'][0]}, l)",
+                     "nonnegative": f"_nonnegative(in->{name}, {numel})",
+                     "positive": f"_positive(in->{name}, {numel})",
+                     "range": f"_in_range(in->{name}, {numel}, "}
+            for check, call in calls.items():
+                assert (call in body) == (check in port["checks"]), (name, check)
+            if "range" in port["checks"]:
+                lower, upper = port["bounds"]
+                assert f"_in_range(in->{name}, {numel}, {lower!r}, {upper!r})" in body
+            # every input is flushed (|x| < TINY_INPUT read as 0) before its checks
+            assert f"_flush(work->flushed.{name}, {numel});" in body
+            assert body.index("in = &work->flushed;") < body.index("work->arg[0]")
+        pairs = any(j["kind"] == "continuous" for j in manifest["robot"]["joints"])
+        has_q = any(p["name"] == "q" for p in spec["inputs"])
+        assert ("_unit_pairs(in->q)" in body) == (pairs and has_q)
         refusal = body.index("_STATUS_NONFINITE_OUTPUT")
         for port in spec["outputs"]:
             name = port["name"]
@@ -66,7 +85,16 @@ def assert_carries_the_contract(folder: Path) -> None:
                          f"status < {up}_STATUS_NEAR_SINGULAR) status = "
                          f"{up}_STATUS_NEAR_SINGULAR;",
                 "saturate": f"v = out->{name}[k];",  # the clip loop of this port
+                "residual": f"if (!(out->{name}[0] <= {port.get('tolerance')!r}) && status < "
+                            f"{up}_STATUS_OFF_MODEL) status = {up}_STATUS_OFF_MODEL;",
+                "margin": f"if (!(out->{name}[0] >= 0) && status < "
+                          f"{up}_STATUS_MARGIN_NOT_REACHED) status = "
+                          f"{up}_STATUS_MARGIN_NOT_REACHED;",
             }
+            condition = f"if (!(out->{name}[0] > 0)) "
+            assert (condition in body) == ("condition" in port["checks"]), name
+            if condition in body:  # a precondition refusal precedes every output guard
+                assert body.index(condition) < refusal
             for check, guard in guards.items():
                 assert (guard in body) == (check in port["checks"]), (name, check)
                 if guard in body:  # a degraded code comes after every refusal
@@ -97,12 +125,12 @@ def test_the_probe_carries_the_new_checks(probe_folder):
 
 
 def test_degraded_codes_are_positive_and_refusals_negative():
-    """Three degraded codes, in the order of their precedence (the largest wins); exactly the
-    checks near_singular, converged and saturate give one."""
+    """Five degraded codes, in the order of their precedence (the largest wins); exactly the
+    checks near_singular, converged, saturate, residual and margin give one."""
     assert [s.label for s in contract.STATUSES if s.degraded] == [
-        "NOT_CONVERGED", "NEAR_SINGULAR", "SATURATED"]
+        "NOT_CONVERGED", "NEAR_SINGULAR", "SATURATED", "OFF_MODEL", "MARGIN_NOT_REACHED"]
     assert all(contract.STATUS_BY_LABEL[c.status].degraded
-               == (c.name in ("near_singular", "converged", "saturate"))
+               == (c.name in ("near_singular", "converged", "saturate", "residual", "margin"))
                for c in contract.CHECKS)
     assert contract.SINGULAR_THRESHOLD < contract.NEAR_SINGULAR_THRESHOLD
     assert "none defined yet" not in (contract.__doc__ or "")

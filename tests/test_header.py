@@ -230,3 +230,24 @@ def test_probe_header_compiles_alone_and_documents_its_checks(probe_folder, lang
         entry = re.split(r"\n \*   (?! )", block.split(f"  {port}[", 1)[1])[0]
         assert f"checked: {check}" in entry, port
     assert "positive: degraded" in text and "or where none is negative the largest" in text
+
+
+def test_stack_bound_covers_the_refusal_path(tmp_path):
+    """A torque-producing function's bound covers the refusal chain too: _eval, every typed
+    helper, _refuse, the safe kernel <task>_<fn>_safe and its casadi_f<m> (compiled here)."""
+    folder = ROOT / "generated" / "panda_rod"
+    bound = manifest(folder)["functions"]["decoupled_control"]["stack_bytes"]
+    subprocess.run([compiler(), "-std=c99", "-O2", "-fstack-usage", f"-I{folder}", "-c",
+                    str(folder / "panda_rod.c"), "-o", str(tmp_path / "t.o")], check=True,
+                   cwd=tmp_path)
+    frames = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
+              for line in (tmp_path / "t.su").read_text().splitlines()}
+    code = (folder / "panda_rod.c").read_text()
+    safe = "panda_rod_decoupled_control_safe"
+    kernel = re.search(rf"int {safe}\(const casadi_real\*\* arg.*?\n  return (casadi_f\d+)\(",
+                       code, re.S)
+    assert kernel and safe in frames
+    refusal = (frames["panda_rod_decoupled_control_eval"]
+               + frames.get("panda_rod_decoupled_control_refuse", 0) + frames[safe]
+               + frames.get(kernel.group(1), 0))  # 0: inlined into its entry
+    assert refusal <= bound, (refusal, bound)

@@ -95,7 +95,8 @@ def test_hand_with_straight_fingers_is_refused():
     fn = load(ROOT / "generated" / "hand_pen")["hand_control"]
     values = {}
     for p in fn.inputs:
-        values[p.name] = np.full(p.shape, 0.5) if p.positive else np.zeros(p.shape)
+        values[p.name] = (np.full(p.shape, 0.5) if p.positive else
+                          np.full(p.shape, 1e-3) if p.bounds is not None else np.zeros(p.shape))
     with pytest.raises(StatusError) as err:
         fn(**values)
     assert err.value.status == CODE["SINGULAR"]
@@ -148,7 +149,8 @@ def test_effort_limits_come_from_the_urdf_or_the_task(limited):
 def test_rate_limit_bounds_the_step_from_tau_prev(limited):
     """With torque_rate_limit r, tau stays within tau_prev +- r dt (then the effort limits):
     from tau_prev = 0 at dt = 1 ms every entry is within 1 N m, status SATURATED, the law
-    unchanged in tau_unsaturated; with dt = 10 s the rate limit does not act."""
+    unchanged in tau_unsaturated; with dt = 0.1 s (the top of the contract's DT_RANGE) the
+    window is 100 N m wide and only the effort limits act; dt = 0 and dt = 10 s are refused."""
     task, module = limited
     fn = module["decoupled_control"]
     q = np.array([0.3, -1.0, 1.2, 0.4, 0.9, 0.7])
@@ -158,14 +160,16 @@ def test_rate_limit_bounds_the_step_from_tau_prev(limited):
     assert np.abs(law).max() > 1.0  # gravity alone asks for tens of N m
     assert fn.last_status == CODE["SATURATED"]
     assert np.array_equal(out["tau"], np.clip(law, -RATE * 1e-3, RATE * 1e-3))
-    free = fn(**{**values, "dt": np.array([10.0])})
+    free = fn(**{**values, "dt": np.array([0.1])})
     limits = np.array(effort_limits(task))
+    assert np.abs(law).max() < RATE * 0.1
     assert np.array_equal(free["tau"], np.clip(law, -limits, limits))
     # tau_prev beyond an effort limit: the effort limit wins over the rate window
     high = fn(**{**values, "tau_prev": np.full(6, 500.0)})
     assert (np.abs(high["tau"]) <= limits).all()
-    with pytest.raises(InputError, match="input 'dt' must be positive"):
-        fn(**{**values, "dt": np.array([0.0])})
+    for dt in (0.0, 10.0):
+        with pytest.raises(InputError, match=r"input 'dt' must be within \[1e-06, 0.1\]"):
+            fn(**{**values, "dt": np.array([dt])})
 
 
 def test_inverse_dynamics_is_not_saturated():

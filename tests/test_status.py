@@ -105,15 +105,36 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
     for _ in range(SAMPLES):
         values = {}
         for port in fn.inputs:
-            if port.symmetric or port.spd or port.identity_plus_spd:
+            if port.symmetric or port.spd or port.identity_plus_spd or "psd" in port.checks:
                 W = rng.standard_normal(port.shape)
                 values[port.name] = W @ W.T + port.shape[0] * np.eye(port.shape[0])
             elif port.positive:
                 values[port.name] = rng.uniform(0.5, 2.0, port.shape)
+            elif port.bounds is not None:
+                values[port.name] = rng.uniform(*port.bounds, port.shape)
+            elif port.nonnegative:
+                values[port.name] = rng.uniform(0.0, 1.0, port.shape)
             else:
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
+        if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
+            values["q"] = unit_pairs(fn.task, values["q"])
         samples.append(values)
     return samples
+
+
+def _continuous(task: str) -> bool:
+    """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
+    return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
+
+
+def unit_pairs(task: str, q: np.ndarray) -> np.ndarray:
+    """q with each continuous joint's (cos, sin) pair scaled to unit norm."""
+    q = np.array(q, dtype=float)
+    for j in MANIFESTS[task]["robot"]["joints"]:
+        if j["kind"] == "continuous":
+            i = j["idx_q"]
+            q[i : i + 2] /= np.linalg.norm(q[i : i + 2])
+    return q
 
 
 def c_batch(task: str, fn: GeneratedFunction, samples: list[dict[str, np.ndarray]],
@@ -462,7 +483,7 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
                 scaled = {**values, port.name: values[port.name] * scale}
                 try:
                     out = fn(**scaled)
-                except StatusError:
+                except (StatusError, InputError):  # e.g. a scaled q off its unit pairs
                     continue
                 if fn.last_status != CODE["SATURATED"]:
                     continue
@@ -548,8 +569,10 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
     fn = function(task, fn_name)
     reached = []
     for port in fn.inputs:
-        if port.symmetric or port.spd or port.identity_plus_spd:
-            continue
+        if port.symmetric or port.spd or port.identity_plus_spd or port.bounds is not None:
+            continue  # a range input scaled by 1e200 is refused by its range check
+        if port.name == "q" and _continuous(task):
+            continue  # (cos, sin) pairs scaled by 1e200 are refused by unit_pairs
         samples = [{**values, port.name: values[port.name] * 1e200}
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
@@ -868,11 +891,17 @@ REACHED_BY = {
     "NOT_CONVERGED": "test_probe_not_converged_keeps_the_outputs",
     "NEAR_SINGULAR": "test_near_singular_is_degraded_with_outputs_kept",
     "SATURATED": "test_saturated_torque_is_clipped_with_the_law_kept",
+    "OFF_MODEL": "test_contract_checks::test_degraded_codes_keep_the_outputs",
+    "MARGIN_NOT_REACHED": "test_contract_checks::test_degraded_codes_keep_the_outputs",
 }
 
 
 def test_every_status_of_the_contract_has_its_test():
-    """A status added to the contract without a test here fails."""
+    """A status added to the contract without a test here (or in the module named) fails."""
+    import importlib
+
     assert set(REACHED_BY) == set(CODE)
     for test in REACHED_BY.values():
-        assert callable(globals()[test]), test
+        module, _, name = test.rpartition("::")
+        where = vars(importlib.import_module(module)) if module else globals()
+        assert callable(where[name]), test

@@ -25,6 +25,8 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as cs
 
+from hybridgen.runtime.core.contract import DT_RANGE
+
 from ..errors import TaskError
 from ..linalg import Cholesky, householder_complement, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
@@ -105,7 +107,8 @@ PORT_K_V = Port("1/s", "k_v", "ë_r + k_v ė_r + k_p e_r = 0, (19), 001", "veloc
                 checks=("positive",))
 PORT_K_F = Port("1/s", "k_f", "e_f + k_f ∫e_f = 0, (23), 001", "force integral gain, > 0",
                 checks=("positive",))
-PORT_DT = Port("s", "Δt", "z⁺ = z + Δt e_f, (20), 001", "sample time", checks=("positive",))
+PORT_DT = Port("s", "Δt", "z⁺ = z + Δt e_f, (20), 001", "sample time", checks=("range",),
+               bounds=DT_RANGE)
 PORT_E_R = Port(_U, "e_r", "e_r = u_d − u, (16), 001", "u_d - u", frame="surface parameters")
 PORT_E_F = Port("N, N m", "e_f", "e_f = λ_d − λ, (20), 001", "lambda_d - lambda",
                 frame="coordinates on the columns of B")

@@ -26,6 +26,8 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from hybridgen.runtime.core.contract import DT_RANGE
+
 from ..contact import ContactSpec, contact_normals
 from ..errors import TaskError
 from ..linalg import (
@@ -352,7 +354,7 @@ def build_force_loop(task: Task) -> Derived:
     k_i = sig.input("k_i", r, Port("1/s", "k_i", "f_c_u = N (α_d + k_p e + k_i z⁺), Fig. 5, 000",
                                    "integral force gains (r)", frame=_ON_N))
     dt = sig.input("dt", 1, Port("s", "Δt", "z⁺ = z + Δt e, Fig. 5, 000", "sample time",
-                                 checks=("positive",)))
+                                 checks=("range",), bounds=DT_RANGE))
     obj = Cholesky(L0o)
     G = obj.solve(N)  # Lambda_0o^-1 N
     K = Cholesky(cs.mtimes(N.T, G))

@@ -931,10 +931,31 @@ static int cartesian3_peg_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int cartesian3_peg_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void cartesian3_peg_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int cartesian3_peg_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int cartesian3_peg_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -1004,6 +1025,12 @@ int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    cartesian3_peg_flush(work->flushed.q, 3);
+    cartesian3_peg_flush(work->flushed.q_dot, 3);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -1057,6 +1084,12 @@ int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (cartesian3_peg_tiny(in->u, 1) || cartesian3_peg_tiny(in->u_dot, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    cartesian3_peg_flush(work->flushed.u, 1);
+    cartesian3_peg_flush(work->flushed.u_dot, 1);
+    in = &work->flushed;
+  }
   work->arg[0] = in->u;
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
@@ -1108,6 +1141,12 @@ int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordin
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    cartesian3_peg_flush(work->flushed.q, 3);
+    cartesian3_peg_flush(work->flushed.q_dot, 3);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->u;
@@ -1161,6 +1200,15 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3) || cartesian3_peg_tiny(in->u, 1) || cartesian3_peg_tiny(in->u_dot, 1) || cartesian3_peg_tiny(in->tau, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    cartesian3_peg_flush(work->flushed.q, 3);
+    cartesian3_peg_flush(work->flushed.q_dot, 3);
+    cartesian3_peg_flush(work->flushed.u, 1);
+    cartesian3_peg_flush(work->flushed.u_dot, 1);
+    cartesian3_peg_flush(work->flushed.tau, 3);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u;
@@ -1256,10 +1304,26 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->u_dot_d, 1) || !cartesian3_peg_finite(in->u_ddot_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_INPUT);
+  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3) || cartesian3_peg_tiny(in->u_d, 1) || cartesian3_peg_tiny(in->u_dot_d, 1) || cartesian3_peg_tiny(in->u_ddot_d, 1) || cartesian3_peg_tiny(in->lambda_d, 2) || cartesian3_peg_tiny(in->f_meas, 3) || cartesian3_peg_tiny(in->z, 2) || cartesian3_peg_tiny(in->k_p, 1) || cartesian3_peg_tiny(in->k_v, 1) || cartesian3_peg_tiny(in->k_f, 1) || cartesian3_peg_tiny(in->dt, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    cartesian3_peg_flush(work->flushed.q, 3);
+    cartesian3_peg_flush(work->flushed.q_dot, 3);
+    cartesian3_peg_flush(work->flushed.u_d, 1);
+    cartesian3_peg_flush(work->flushed.u_dot_d, 1);
+    cartesian3_peg_flush(work->flushed.u_ddot_d, 1);
+    cartesian3_peg_flush(work->flushed.lambda_d, 2);
+    cartesian3_peg_flush(work->flushed.f_meas, 3);
+    cartesian3_peg_flush(work->flushed.z, 2);
+    cartesian3_peg_flush(work->flushed.k_p, 1);
+    cartesian3_peg_flush(work->flushed.k_v, 1);
+    cartesian3_peg_flush(work->flushed.k_f, 1);
+    cartesian3_peg_flush(work->flushed.dt, 1);
+    in = &work->flushed;
+  }
   if (!cartesian3_peg_positive(in->k_p, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
   if (!cartesian3_peg_positive(in->k_v, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
   if (!cartesian3_peg_positive(in->k_f, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
-  if (!cartesian3_peg_positive(in->dt, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
+  if (!cartesian3_peg_in_range(in->dt, 1, 1e-06, 0.1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;

@@ -865,6 +865,20 @@ static int double_pendulum_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int double_pendulum_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void double_pendulum_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 const double_pendulum_joint_info double_pendulum_joints[DOUBLE_PENDULUM_NJOINTS] = {
   {"joint1", DOUBLE_PENDULUM_JOINT_REVOLUTE, 0, 0, -INFINITY, INFINITY, INFINITY, INFINITY},
   {"joint2", DOUBLE_PENDULUM_JOINT_REVOLUTE, 1, 1, -INFINITY, INFINITY, INFINITY, INFINITY}
@@ -916,6 +930,12 @@ int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
   if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2)) {  /* read as 0 */
+    work->flushed = *in;
+    double_pendulum_flush(work->flushed.q, 2);
+    double_pendulum_flush(work->flushed.q_dot, 2);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -966,6 +986,13 @@ int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
   if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2) || double_pendulum_tiny(in->q_ddot, 2)) {  /* read as 0 */
+    work->flushed = *in;
+    double_pendulum_flush(work->flushed.q, 2);
+    double_pendulum_flush(work->flushed.q_dot, 2);
+    double_pendulum_flush(work->flushed.q_ddot, 2);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;
@@ -1013,6 +1040,12 @@ int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
   if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2)) {  /* read as 0 */
+    work->flushed = *in;
+    double_pendulum_flush(work->flushed.q, 2);
+    double_pendulum_flush(work->flushed.q_dot, 2);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->C;
@@ -1059,6 +1092,13 @@ int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, doubl
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
   if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2) || double_pendulum_tiny(in->q_ddot, 2)) {  /* read as 0 */
+    work->flushed = *in;
+    double_pendulum_flush(work->flushed.q, 2);
+    double_pendulum_flush(work->flushed.q_dot, 2);
+    double_pendulum_flush(work->flushed.q_ddot, 2);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;

@@ -10046,10 +10046,31 @@ static int hand_pen_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int hand_pen_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void hand_pen_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int hand_pen_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int hand_pen_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -10125,6 +10146,12 @@ int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
   if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (hand_pen_tiny(in->q, 9) || hand_pen_tiny(in->q_dot, 9)) {  /* read as 0 */
+    work->flushed = *in;
+    hand_pen_flush(work->flushed.q, 9);
+    hand_pen_flush(work->flushed.q_dot, 9);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -10182,6 +10209,12 @@ int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, ha
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
   if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (hand_pen_tiny(in->q, 9) || hand_pen_tiny(in->q_dot, 9)) {  /* read as 0 */
+    work->flushed = *in;
+    hand_pen_flush(work->flushed.q, 9);
+    hand_pen_flush(work->flushed.q_dot, 9);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->G;
@@ -10277,10 +10310,29 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
   if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9) || !hand_pen_finite(in->u_d, 5) || !hand_pen_finite(in->u_dot_d, 5) || !hand_pen_finite(in->u_ddot_d, 5) || !hand_pen_finite(in->lambda_d, 1) || !hand_pen_finite(in->f_meas, 6) || !hand_pen_finite(in->z, 1) || !hand_pen_finite(in->k_p, 1) || !hand_pen_finite(in->k_v, 1) || !hand_pen_finite(in->k_f, 1) || !hand_pen_finite(in->dt, 1) || !hand_pen_finite(in->mu, 1) || !hand_pen_finite(in->margin, 1) || !hand_pen_finite(in->s_max, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_NONFINITE_INPUT);
+  if (hand_pen_tiny(in->q, 9) || hand_pen_tiny(in->q_dot, 9) || hand_pen_tiny(in->u_d, 5) || hand_pen_tiny(in->u_dot_d, 5) || hand_pen_tiny(in->u_ddot_d, 5) || hand_pen_tiny(in->lambda_d, 1) || hand_pen_tiny(in->f_meas, 6) || hand_pen_tiny(in->z, 1) || hand_pen_tiny(in->k_p, 1) || hand_pen_tiny(in->k_v, 1) || hand_pen_tiny(in->k_f, 1) || hand_pen_tiny(in->dt, 1) || hand_pen_tiny(in->mu, 1) || hand_pen_tiny(in->margin, 1) || hand_pen_tiny(in->s_max, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    hand_pen_flush(work->flushed.q, 9);
+    hand_pen_flush(work->flushed.q_dot, 9);
+    hand_pen_flush(work->flushed.u_d, 5);
+    hand_pen_flush(work->flushed.u_dot_d, 5);
+    hand_pen_flush(work->flushed.u_ddot_d, 5);
+    hand_pen_flush(work->flushed.lambda_d, 1);
+    hand_pen_flush(work->flushed.f_meas, 6);
+    hand_pen_flush(work->flushed.z, 1);
+    hand_pen_flush(work->flushed.k_p, 1);
+    hand_pen_flush(work->flushed.k_v, 1);
+    hand_pen_flush(work->flushed.k_f, 1);
+    hand_pen_flush(work->flushed.dt, 1);
+    hand_pen_flush(work->flushed.mu, 1);
+    hand_pen_flush(work->flushed.margin, 1);
+    hand_pen_flush(work->flushed.s_max, 1);
+    in = &work->flushed;
+  }
   if (!hand_pen_positive(in->k_p, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_INVALID_INPUT);
   if (!hand_pen_positive(in->k_v, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_INVALID_INPUT);
   if (!hand_pen_positive(in->k_f, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_INVALID_INPUT);
-  if (!hand_pen_positive(in->dt, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_INVALID_INPUT);
+  if (!hand_pen_in_range(in->dt, 1, 1e-06, 0.1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_INVALID_INPUT);
   if (!hand_pen_positive(in->mu, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;

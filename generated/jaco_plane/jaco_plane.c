@@ -10817,12 +10817,41 @@ static int jaco_plane_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int jaco_plane_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void jaco_plane_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
+/* 1 if the (cos, sin) pair of every continuous joint in q has unit norm within
+   1e-06 (NaN is not). */
+static int jaco_plane_unit_pairs(const casadi_real* q) {
+  int i, ok = 1;
+  for (i = 0; i < JACO_PLANE_NJOINTS; ++i) {
+    const jaco_plane_joint_info* j = &jaco_plane_joints[i];
+    if (j->kind == JACO_PLANE_JOINT_CONTINUOUS)
+      ok &= fabs(q[j->idx_q] * q[j->idx_q] + q[j->idx_q + 1] * q[j->idx_q + 1] - 1) <= 1e-06;
+  }
+  return ok;
+}
+
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int jaco_plane_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -10895,6 +10924,13 @@ int jaco_plane_dynamics_eval(const jaco_plane_dynamics_in* in, jaco_plane_dynami
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
   if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6)) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
+  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    jaco_plane_flush(work->flushed.q, 9);
+    jaco_plane_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
+  if (!jaco_plane_unit_pairs(in->q)) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -10945,6 +10981,14 @@ int jaco_plane_inverse_dynamics_eval(const jaco_plane_inverse_dynamics_in* in, j
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
   if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6) || !jaco_plane_finite(in->q_ddot, 6)) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
+  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6) || jaco_plane_tiny(in->q_ddot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    jaco_plane_flush(work->flushed.q, 9);
+    jaco_plane_flush(work->flushed.q_dot, 6);
+    jaco_plane_flush(work->flushed.q_ddot, 6);
+    in = &work->flushed;
+  }
+  if (!jaco_plane_unit_pairs(in->q)) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;
@@ -10994,6 +11038,14 @@ int jaco_plane_contact_eval(const jaco_plane_contact_in* in, jaco_plane_contact_
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
   if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6) || !jaco_plane_finite(in->v_e, 6)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
+  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6) || jaco_plane_tiny(in->v_e, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    jaco_plane_flush(work->flushed.q, 9);
+    jaco_plane_flush(work->flushed.q_dot, 6);
+    jaco_plane_flush(work->flushed.v_e, 6);
+    in = &work->flushed;
+  }
+  if (!jaco_plane_unit_pairs(in->q)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
@@ -11079,6 +11131,23 @@ int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in,
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_decoupled_control_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
   if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6) || !jaco_plane_finite(in->N, 18) || !jaco_plane_finite(in->T, 18) || !jaco_plane_finite(in->T_dot_beta, 6) || !jaco_plane_finite(in->Phi_e, 36) || !jaco_plane_finite(in->b_e, 6) || !jaco_plane_finite(in->A, 36) || !jaco_plane_finite(in->B, 36) || !jaco_plane_finite(in->theta_dot_prime_u, 6) || !jaco_plane_finite(in->f_c_u, 6) || !jaco_plane_finite(in->tau_0, 6)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_NONFINITE_INPUT);
+  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6) || jaco_plane_tiny(in->N, 18) || jaco_plane_tiny(in->T, 18) || jaco_plane_tiny(in->T_dot_beta, 6) || jaco_plane_tiny(in->Phi_e, 36) || jaco_plane_tiny(in->b_e, 6) || jaco_plane_tiny(in->A, 36) || jaco_plane_tiny(in->B, 36) || jaco_plane_tiny(in->theta_dot_prime_u, 6) || jaco_plane_tiny(in->f_c_u, 6) || jaco_plane_tiny(in->tau_0, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    jaco_plane_flush(work->flushed.q, 9);
+    jaco_plane_flush(work->flushed.q_dot, 6);
+    jaco_plane_flush(work->flushed.N, 18);
+    jaco_plane_flush(work->flushed.T, 18);
+    jaco_plane_flush(work->flushed.T_dot_beta, 6);
+    jaco_plane_flush(work->flushed.Phi_e, 36);
+    jaco_plane_flush(work->flushed.b_e, 6);
+    jaco_plane_flush(work->flushed.A, 36);
+    jaco_plane_flush(work->flushed.B, 36);
+    jaco_plane_flush(work->flushed.theta_dot_prime_u, 6);
+    jaco_plane_flush(work->flushed.f_c_u, 6);
+    jaco_plane_flush(work->flushed.tau_0, 6);
+    in = &work->flushed;
+  }
+  if (!jaco_plane_unit_pairs(in->q)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_INVALID_INPUT);
   if (!jaco_plane_symmetric(in->Phi_e, 6)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_INVALID_INPUT);
   if (!jaco_plane_symmetric(in->A, 6)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_INVALID_INPUT);
   if (!jaco_plane_symmetric(in->B, 6)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_INVALID_INPUT);

@@ -11025,6 +11025,20 @@ static int panda_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 const panda_joint_info panda_joints[PANDA_NJOINTS] = {
   {"panda_joint1", PANDA_JOINT_REVOLUTE, 0, 0, -2.8973, 2.8973, 2.175, 87.0},
   {"panda_joint2", PANDA_JOINT_REVOLUTE, 1, 1, -1.7628, 1.7628, 2.175, 87.0},
@@ -11081,6 +11095,12 @@ int panda_dynamics_eval(const panda_dynamics_in* in, panda_dynamics_out* out, pa
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_dynamics_zero(out); return PANDA_STATUS_NULL_POINTER; }
   if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_flush(work->flushed.q, 7);
+    panda_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -11131,6 +11151,13 @@ int panda_inverse_dynamics_eval(const panda_inverse_dynamics_in* in, panda_inver
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NULL_POINTER; }
   if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7) || !panda_finite(in->q_ddot, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7) || panda_tiny(in->q_ddot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_flush(work->flushed.q, 7);
+    panda_flush(work->flushed.q_dot, 7);
+    panda_flush(work->flushed.q_ddot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;
@@ -11178,6 +11205,12 @@ int panda_coriolis_eval(const panda_coriolis_in* in, panda_coriolis_out* out, pa
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_coriolis_zero(out); return PANDA_STATUS_NULL_POINTER; }
   if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_flush(work->flushed.q, 7);
+    panda_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->C;
@@ -11226,6 +11259,11 @@ int panda_euler_pose_eval(const panda_euler_pose_in* in, panda_euler_pose_out* o
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_euler_pose_zero(out); return PANDA_STATUS_NULL_POINTER; }
   if (!panda_finite(in->q, 7)) { panda_euler_pose_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (panda_tiny(in->q, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_flush(work->flushed.q, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->res[0] = out->X;
   work->res[1] = out->P;
@@ -11272,6 +11310,13 @@ int panda_regressor_eval(const panda_regressor_in* in, panda_regressor_out* out,
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regressor_zero(out); return PANDA_STATUS_NULL_POINTER; }
   if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7) || !panda_finite(in->q_ddot, 7)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7) || panda_tiny(in->q_ddot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_flush(work->flushed.q, 7);
+    panda_flush(work->flushed.q_dot, 7);
+    panda_flush(work->flushed.q_ddot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;

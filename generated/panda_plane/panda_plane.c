@@ -9237,19 +9237,36 @@ static int panda_plane_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if x[0..n) are all > 0 (NaN is not). */
-static int panda_plane_positive(const casadi_real* x, int n) {
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_plane_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_plane_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int panda_plane_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
   int k, ok = 1;
-  for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int panda_plane_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -9323,6 +9340,12 @@ int panda_plane_dynamics_eval(const panda_plane_dynamics_in* in, panda_plane_dyn
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
   if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->q_dot, 7)) { panda_plane_dynamics_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_plane_tiny(in->q, 7) || panda_plane_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_plane_flush(work->flushed.q, 7);
+    panda_plane_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -9376,6 +9399,13 @@ int panda_plane_contact_eval(const panda_plane_contact_in* in, panda_plane_conta
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
   if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->q_dot, 7) || !panda_plane_finite(in->v_e, 6)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_plane_tiny(in->q, 7) || panda_plane_tiny(in->q_dot, 7) || panda_plane_tiny(in->v_e, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_plane_flush(work->flushed.q, 7);
+    panda_plane_flush(work->flushed.q_dot, 7);
+    panda_plane_flush(work->flushed.v_e, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
@@ -9461,6 +9491,22 @@ int panda_plane_decoupled_control_eval(const panda_plane_decoupled_control_in* i
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_decoupled_control_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
   if (!panda_plane_finite(in->q, 7) || !panda_plane_finite(in->q_dot, 7) || !panda_plane_finite(in->N, 18) || !panda_plane_finite(in->T, 18) || !panda_plane_finite(in->T_dot_beta, 6) || !panda_plane_finite(in->Phi_e, 36) || !panda_plane_finite(in->b_e, 6) || !panda_plane_finite(in->A, 36) || !panda_plane_finite(in->B, 36) || !panda_plane_finite(in->theta_dot_prime_u, 6) || !panda_plane_finite(in->f_c_u, 6) || !panda_plane_finite(in->tau_0, 7)) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_NONFINITE_INPUT);
+  if (panda_plane_tiny(in->q, 7) || panda_plane_tiny(in->q_dot, 7) || panda_plane_tiny(in->N, 18) || panda_plane_tiny(in->T, 18) || panda_plane_tiny(in->T_dot_beta, 6) || panda_plane_tiny(in->Phi_e, 36) || panda_plane_tiny(in->b_e, 6) || panda_plane_tiny(in->A, 36) || panda_plane_tiny(in->B, 36) || panda_plane_tiny(in->theta_dot_prime_u, 6) || panda_plane_tiny(in->f_c_u, 6) || panda_plane_tiny(in->tau_0, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_plane_flush(work->flushed.q, 7);
+    panda_plane_flush(work->flushed.q_dot, 7);
+    panda_plane_flush(work->flushed.N, 18);
+    panda_plane_flush(work->flushed.T, 18);
+    panda_plane_flush(work->flushed.T_dot_beta, 6);
+    panda_plane_flush(work->flushed.Phi_e, 36);
+    panda_plane_flush(work->flushed.b_e, 6);
+    panda_plane_flush(work->flushed.A, 36);
+    panda_plane_flush(work->flushed.B, 36);
+    panda_plane_flush(work->flushed.theta_dot_prime_u, 6);
+    panda_plane_flush(work->flushed.f_c_u, 6);
+    panda_plane_flush(work->flushed.tau_0, 7);
+    in = &work->flushed;
+  }
   if (!panda_plane_symmetric(in->Phi_e, 6)) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_INVALID_INPUT);
   if (!panda_plane_symmetric(in->A, 6)) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_INVALID_INPUT);
   if (!panda_plane_symmetric(in->B, 6)) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_INVALID_INPUT);
@@ -9547,8 +9593,21 @@ int panda_plane_force_loop_eval(const panda_plane_force_loop_in* in, panda_plane
   if (!out) return PANDA_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NULL_POINTER; }
   if (!panda_plane_finite(in->f_meas, 6) || !panda_plane_finite(in->theta, 6) || !panda_plane_finite(in->N, 18) || !panda_plane_finite(in->Lambda_0o, 36) || !panda_plane_finite(in->alpha_d, 3) || !panda_plane_finite(in->z, 3) || !panda_plane_finite(in->k_p, 3) || !panda_plane_finite(in->k_i, 3) || !panda_plane_finite(in->dt, 1)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_plane_tiny(in->f_meas, 6) || panda_plane_tiny(in->theta, 6) || panda_plane_tiny(in->N, 18) || panda_plane_tiny(in->Lambda_0o, 36) || panda_plane_tiny(in->alpha_d, 3) || panda_plane_tiny(in->z, 3) || panda_plane_tiny(in->k_p, 3) || panda_plane_tiny(in->k_i, 3) || panda_plane_tiny(in->dt, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_plane_flush(work->flushed.f_meas, 6);
+    panda_plane_flush(work->flushed.theta, 6);
+    panda_plane_flush(work->flushed.N, 18);
+    panda_plane_flush(work->flushed.Lambda_0o, 36);
+    panda_plane_flush(work->flushed.alpha_d, 3);
+    panda_plane_flush(work->flushed.z, 3);
+    panda_plane_flush(work->flushed.k_p, 3);
+    panda_plane_flush(work->flushed.k_i, 3);
+    panda_plane_flush(work->flushed.dt, 1);
+    in = &work->flushed;
+  }
   if (!panda_plane_symmetric(in->Lambda_0o, 6)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
-  if (!panda_plane_positive(in->dt, 1)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
+  if (!panda_plane_in_range(in->dt, 1, 1e-06, 0.1)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->f_meas;
   work->arg[1] = in->theta;
   work->arg[2] = in->N;

@@ -26,18 +26,22 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_plane_dynamics_eval                <= 72 bytes
- *   panda_plane_contact_eval                 <= 56 bytes
- *   panda_plane_decoupled_control_eval       <= 136 bytes
- *   panda_plane_force_loop_eval              <= 104 bytes
+ *   panda_plane_dynamics_eval                <= 88 bytes
+ *   panda_plane_contact_eval                 <= 72 bytes
+ *   panda_plane_decoupled_control_eval       <= 176 bytes
+ *   panda_plane_force_loop_eval              <= 72 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * PANDA_PLANE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against PANDA_PLANE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below PANDA_PLANE_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -54,15 +58,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -85,15 +96,20 @@ extern "C" {
 #define PANDA_PLANE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_PLANE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define PANDA_PLANE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define PANDA_PLANE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define PANDA_PLANE_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define PANDA_PLANE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define PANDA_PLANE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define PANDA_PLANE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define PANDA_PLANE_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define PANDA_PLANE_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define PANDA_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_PLANE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_PLANE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define PANDA_PLANE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define PANDA_PLANE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define PANDA_PLANE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_PLANE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define PANDA_PLANE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -136,7 +152,7 @@ int panda_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -183,7 +199,8 @@ typedef struct {
   casadi_real J[PANDA_PLANE_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[PANDA_PLANE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_plane_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_plane_dynamics_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -205,7 +222,7 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 size_t panda_plane_dynamics_sizeof(int which);
 
 /* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -246,7 +263,8 @@ typedef struct {
   casadi_real T_dot_beta[PANDA_PLANE_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[PANDA_PLANE_CONTACT_OUT_THETA_LEN];
 } panda_plane_contact_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_plane_contact_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
   casadi_real* res[4];
   casadi_int iw[1];
@@ -268,7 +286,7 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 size_t panda_plane_contact_sizeof(int which);
 
 /* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 136 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 176 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -370,7 +388,8 @@ typedef struct {
   casadi_real f_c_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
   casadi_real pivot_ratio[PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
 } panda_plane_decoupled_control_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_plane_decoupled_control_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
   casadi_real* res[7];
   casadi_int iw[1];
@@ -392,7 +411,7 @@ int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled
 size_t panda_plane_decoupled_control_sizeof(int which);
 
 /* ==== panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 104 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -414,7 +433,7 @@ size_t panda_plane_decoupled_control_sizeof(int which);
  *       unit 1/s; frame: coordinates on the columns of N; symbol k_i; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
  *   dt[1] sample time
  *       unit s; symbol Deltat; z^+ = z + Deltat e, Fig. 5, 000
- *       checked: positive
+ *       checked: range
  * Outputs:
  *   alpha_meas[3] measured contact force magnitudes
  *       unit N; frame: coordinates on the columns of N; symbol alpha_meas; Fig. 5, 000
@@ -468,7 +487,8 @@ typedef struct {
   casadi_real power_projected[PANDA_PLANE_FORCE_LOOP_OUT_POWER_PROJECTED_LEN];
   casadi_real pivot_ratio[PANDA_PLANE_FORCE_LOOP_OUT_PIVOT_RATIO_LEN];
 } panda_plane_force_loop_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_plane_force_loop_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[9];
   casadi_real* res[6];
   casadi_int iw[1];

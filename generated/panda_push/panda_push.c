@@ -11947,12 +11947,29 @@ static int panda_push_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_push_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_push_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int panda_push_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -12026,6 +12043,12 @@ int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynami
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
   if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_push_flush(work->flushed.q, 7);
+    panda_push_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -12079,6 +12102,13 @@ int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
   if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->v_e, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7) || panda_push_tiny(in->v_e, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_push_flush(work->flushed.q, 7);
+    panda_push_flush(work->flushed.q_dot, 7);
+    panda_push_flush(work->flushed.v_e, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
@@ -12167,6 +12197,17 @@ int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in*
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_control_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
   if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->u_m, 5) || !panda_push_finite(in->u_f, 1) || !panda_push_finite(in->tau_0, 7)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_INPUT);
+  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7) || panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->u_m, 5) || panda_push_tiny(in->u_f, 1) || panda_push_tiny(in->tau_0, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_push_flush(work->flushed.q, 7);
+    panda_push_flush(work->flushed.q_dot, 7);
+    panda_push_flush(work->flushed.S1, 30);
+    panda_push_flush(work->flushed.T2, 6);
+    panda_push_flush(work->flushed.u_m, 5);
+    panda_push_flush(work->flushed.u_f, 1);
+    panda_push_flush(work->flushed.tau_0, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->S1;
@@ -12248,6 +12289,18 @@ int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in*
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
   if (!panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->Phi_r, 36) || !panda_push_finite(in->b_r, 6) || !panda_push_finite(in->f_r, 6) || !panda_push_finite(in->Phi_e, 36) || !panda_push_finite(in->b_e, 6) || !panda_push_finite(in->b_c, 6)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->Phi_r, 36) || panda_push_tiny(in->b_r, 6) || panda_push_tiny(in->f_r, 6) || panda_push_tiny(in->Phi_e, 36) || panda_push_tiny(in->b_e, 6) || panda_push_tiny(in->b_c, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_push_flush(work->flushed.S1, 30);
+    panda_push_flush(work->flushed.T2, 6);
+    panda_push_flush(work->flushed.Phi_r, 36);
+    panda_push_flush(work->flushed.b_r, 6);
+    panda_push_flush(work->flushed.f_r, 6);
+    panda_push_flush(work->flushed.Phi_e, 36);
+    panda_push_flush(work->flushed.b_e, 6);
+    panda_push_flush(work->flushed.b_c, 6);
+    in = &work->flushed;
+  }
   if (!panda_push_symmetric(in->Phi_r, 6)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }
   if (!panda_push_symmetric(in->Phi_e, 6)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }
   work->arg[0] = in->S1;
@@ -12312,6 +12365,13 @@ int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_p
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
   if (!panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->Phi_r, 36)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->Phi_r, 36)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_push_flush(work->flushed.S1, 30);
+    panda_push_flush(work->flushed.T2, 6);
+    panda_push_flush(work->flushed.Phi_r, 36);
+    in = &work->flushed;
+  }
   if (!panda_push_symmetric(in->Phi_r, 6)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }
   work->arg[0] = in->S1;
   work->arg[1] = in->T2;

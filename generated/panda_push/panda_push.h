@@ -26,19 +26,23 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_push_dynamics_eval                 <= 72 bytes
  *   panda_push_contact_eval                  <= 56 bytes
- *   panda_push_unknown_env_control_eval      <= 120 bytes
- *   panda_push_unknown_env_contact_eval      <= 88 bytes
- *   panda_push_special_basis_eval            <= 40 bytes
+ *   panda_push_unknown_env_control_eval      <= 160 bytes
+ *   panda_push_unknown_env_contact_eval      <= 120 bytes
+ *   panda_push_special_basis_eval            <= 56 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * PANDA_PUSH_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against PANDA_PUSH_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below PANDA_PUSH_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -55,15 +59,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -86,15 +97,20 @@ extern "C" {
 #define PANDA_PUSH_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_PUSH_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define PANDA_PUSH_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define PANDA_PUSH_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define PANDA_PUSH_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define PANDA_PUSH_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define PANDA_PUSH_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define PANDA_PUSH_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define PANDA_PUSH_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define PANDA_PUSH_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_PUSH_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_PUSH_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define PANDA_PUSH_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define PANDA_PUSH_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define PANDA_PUSH_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_PUSH_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define PANDA_PUSH_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -185,7 +201,8 @@ typedef struct {
   casadi_real J[PANDA_PUSH_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[PANDA_PUSH_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_push_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_push_dynamics_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -246,7 +263,8 @@ typedef struct {
   casadi_real T_dot_beta[PANDA_PUSH_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[PANDA_PUSH_CONTACT_OUT_THETA_LEN];
 } panda_push_contact_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_push_contact_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
   casadi_real* res[4];
   casadi_int iw[1];
@@ -268,7 +286,7 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 size_t panda_push_contact_sizeof(int which);
 
 /* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 120 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 160 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -355,7 +373,8 @@ typedef struct {
   casadi_real Phi_22_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_22_R_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PIVOT_RATIO_LEN];
 } panda_push_unknown_env_control_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_push_unknown_env_control_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[7];
   casadi_real* res[10];
   casadi_int iw[1];
@@ -377,7 +396,7 @@ int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_control_sizeof(int which);
 
 /* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r, f_c, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 120 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
@@ -451,7 +470,8 @@ typedef struct {
   casadi_real f_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN];
 } panda_push_unknown_env_contact_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_push_unknown_env_contact_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[8];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -473,7 +493,7 @@ int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_contact_sizeof(int which);
 
 /* ==== panda_push_special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 56 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
@@ -514,7 +534,8 @@ typedef struct {
   casadi_real S2[PANDA_PUSH_SPECIAL_BASIS_OUT_S2_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_SPECIAL_BASIS_OUT_PIVOT_RATIO_LEN];
 } panda_push_special_basis_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_push_special_basis_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
   casadi_real* res[3];
   casadi_int iw[1];

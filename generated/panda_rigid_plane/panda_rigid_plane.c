@@ -11869,6 +11869,20 @@ static int panda_rigid_plane_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_rigid_plane_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_rigid_plane_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int panda_rigid_plane_positive(const casadi_real* x, int n) {
   int k, ok = 1;
@@ -11876,12 +11890,15 @@ static int panda_rigid_plane_positive(const casadi_real* x, int n) {
   return ok;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int panda_rigid_plane_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -11977,6 +11994,12 @@ int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, pan
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
   if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rigid_plane_flush(work->flushed.q, 7);
+    panda_rigid_plane_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -12032,6 +12055,12 @@ int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* i
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
   if (!panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rigid_plane_flush(work->flushed.s, 3);
+    panda_rigid_plane_flush(work->flushed.s_dot, 3);
+    in = &work->flushed;
+  }
   work->arg[0] = in->s;
   work->arg[1] = in->s_dot;
   work->res[0] = out->p;
@@ -12091,6 +12120,15 @@ int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dyna
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
   if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3) || !panda_rigid_plane_finite(in->u, 7)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3) || panda_rigid_plane_tiny(in->u, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rigid_plane_flush(work->flushed.q, 7);
+    panda_rigid_plane_flush(work->flushed.q_dot, 7);
+    panda_rigid_plane_flush(work->flushed.s, 3);
+    panda_rigid_plane_flush(work->flushed.s_dot, 3);
+    panda_rigid_plane_flush(work->flushed.u, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->s;
@@ -12153,6 +12191,14 @@ int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measur
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
   if (!panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->v_m, 6) || !panda_rigid_plane_finite(in->F_m, 6) || !panda_rigid_plane_finite(in->W, 36)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->v_m, 6) || panda_rigid_plane_tiny(in->F_m, 6) || panda_rigid_plane_tiny(in->W, 36)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rigid_plane_flush(work->flushed.s, 3);
+    panda_rigid_plane_flush(work->flushed.v_m, 6);
+    panda_rigid_plane_flush(work->flushed.F_m, 6);
+    panda_rigid_plane_flush(work->flushed.W, 36);
+    in = &work->flushed;
+  }
   { casadi_real l[36]; if (!panda_rigid_plane_spd(in->W, 6, 0.0, l)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->s;
   work->arg[1] = in->v_m;
@@ -12215,6 +12261,14 @@ int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_envir
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
   if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s_guess, 3) || !panda_rigid_plane_finite(in->A, 6)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s_guess, 3) || panda_rigid_plane_tiny(in->A, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rigid_plane_flush(work->flushed.q, 7);
+    panda_rigid_plane_flush(work->flushed.q_dot, 7);
+    panda_rigid_plane_flush(work->flushed.s_guess, 3);
+    panda_rigid_plane_flush(work->flushed.A, 6);
+    in = &work->flushed;
+  }
   if (!panda_rigid_plane_positive(in->A, 6)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
@@ -12309,6 +12363,23 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_force_control_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
   if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3) || !panda_rigid_plane_finite(in->lambda_m, 3) || !panda_rigid_plane_finite(in->s_K_des, 3) || !panda_rigid_plane_finite(in->s_dot_K_des, 3) || !panda_rigid_plane_finite(in->s_ddot_K_des, 3) || !panda_rigid_plane_finite(in->K_P, 9) || !panda_rigid_plane_finite(in->K_V, 9) || !panda_rigid_plane_finite(in->lambda_R_des, 3) || !panda_rigid_plane_finite(in->K_FR, 9) || !panda_rigid_plane_finite(in->tau_0, 7)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT);
+  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3) || panda_rigid_plane_tiny(in->lambda_m, 3) || panda_rigid_plane_tiny(in->s_K_des, 3) || panda_rigid_plane_tiny(in->s_dot_K_des, 3) || panda_rigid_plane_tiny(in->s_ddot_K_des, 3) || panda_rigid_plane_tiny(in->K_P, 9) || panda_rigid_plane_tiny(in->K_V, 9) || panda_rigid_plane_tiny(in->lambda_R_des, 3) || panda_rigid_plane_tiny(in->K_FR, 9) || panda_rigid_plane_tiny(in->tau_0, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rigid_plane_flush(work->flushed.q, 7);
+    panda_rigid_plane_flush(work->flushed.q_dot, 7);
+    panda_rigid_plane_flush(work->flushed.s, 3);
+    panda_rigid_plane_flush(work->flushed.s_dot, 3);
+    panda_rigid_plane_flush(work->flushed.lambda_m, 3);
+    panda_rigid_plane_flush(work->flushed.s_K_des, 3);
+    panda_rigid_plane_flush(work->flushed.s_dot_K_des, 3);
+    panda_rigid_plane_flush(work->flushed.s_ddot_K_des, 3);
+    panda_rigid_plane_flush(work->flushed.K_P, 9);
+    panda_rigid_plane_flush(work->flushed.K_V, 9);
+    panda_rigid_plane_flush(work->flushed.lambda_R_des, 3);
+    panda_rigid_plane_flush(work->flushed.K_FR, 9);
+    panda_rigid_plane_flush(work->flushed.tau_0, 7);
+    in = &work->flushed;
+  }
   { casadi_real l[9]; if (!panda_rigid_plane_spd(in->K_P, 3, 0.0, l)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_INVALID_INPUT); }
   { casadi_real l[9]; if (!panda_rigid_plane_spd(in->K_V, 3, 0.0, l)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_INVALID_INPUT); }
   { casadi_real l[9]; if (!panda_rigid_plane_spd(in->K_FR, 3, 1.0, l)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_INVALID_INPUT); }

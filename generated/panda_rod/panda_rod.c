@@ -19918,19 +19918,36 @@ static int panda_rod_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if x[0..n) are all > 0 (NaN is not). */
-static int panda_rod_positive(const casadi_real* x, int n) {
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_rod_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_rod_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int panda_rod_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
   int k, ok = 1;
-  for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int panda_rod_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -20004,6 +20021,12 @@ int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.q, 7);
+    panda_rod_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -20057,6 +20080,13 @@ int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->v_e, 6)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->v_e, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.q, 7);
+    panda_rod_flush(work->flushed.q_dot, 7);
+    panda_rod_flush(work->flushed.v_e, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
@@ -20115,6 +20145,18 @@ int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, pan
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->f, 6) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->T_dot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->f, 6) || panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->T_dot_beta, 6) || panda_rod_tiny(in->Phi_e, 36) || panda_rod_tiny(in->b_e, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.q, 7);
+    panda_rod_flush(work->flushed.q_dot, 7);
+    panda_rod_flush(work->flushed.f, 6);
+    panda_rod_flush(work->flushed.N, 12);
+    panda_rod_flush(work->flushed.T, 24);
+    panda_rod_flush(work->flushed.T_dot_beta, 6);
+    panda_rod_flush(work->flushed.Phi_e, 36);
+    panda_rod_flush(work->flushed.b_e, 6);
+    in = &work->flushed;
+  }
   if (!panda_rod_symmetric(in->Phi_e, 6)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
@@ -20214,6 +20256,22 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->T_dot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36) || !panda_rod_finite(in->theta_dot_prime_u, 6) || !panda_rod_finite(in->f_c_u, 6) || !panda_rod_finite(in->tau_0, 7)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
+  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->T_dot_beta, 6) || panda_rod_tiny(in->Phi_e, 36) || panda_rod_tiny(in->b_e, 6) || panda_rod_tiny(in->A, 36) || panda_rod_tiny(in->B, 36) || panda_rod_tiny(in->theta_dot_prime_u, 6) || panda_rod_tiny(in->f_c_u, 6) || panda_rod_tiny(in->tau_0, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.q, 7);
+    panda_rod_flush(work->flushed.q_dot, 7);
+    panda_rod_flush(work->flushed.N, 12);
+    panda_rod_flush(work->flushed.T, 24);
+    panda_rod_flush(work->flushed.T_dot_beta, 6);
+    panda_rod_flush(work->flushed.Phi_e, 36);
+    panda_rod_flush(work->flushed.b_e, 6);
+    panda_rod_flush(work->flushed.A, 36);
+    panda_rod_flush(work->flushed.B, 36);
+    panda_rod_flush(work->flushed.theta_dot_prime_u, 6);
+    panda_rod_flush(work->flushed.f_c_u, 6);
+    panda_rod_flush(work->flushed.tau_0, 7);
+    in = &work->flushed;
+  }
   if (!panda_rod_symmetric(in->Phi_e, 6)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);
   if (!panda_rod_symmetric(in->A, 6)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);
   if (!panda_rod_symmetric(in->B, 6)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);
@@ -20300,8 +20358,21 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->f_meas, 6) || !panda_rod_finite(in->theta, 6) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->Lambda_0o, 36) || !panda_rod_finite(in->alpha_d, 2) || !panda_rod_finite(in->z, 2) || !panda_rod_finite(in->k_p, 2) || !panda_rod_finite(in->k_i, 2) || !panda_rod_finite(in->dt, 1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->f_meas, 6) || panda_rod_tiny(in->theta, 6) || panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->Lambda_0o, 36) || panda_rod_tiny(in->alpha_d, 2) || panda_rod_tiny(in->z, 2) || panda_rod_tiny(in->k_p, 2) || panda_rod_tiny(in->k_i, 2) || panda_rod_tiny(in->dt, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.f_meas, 6);
+    panda_rod_flush(work->flushed.theta, 6);
+    panda_rod_flush(work->flushed.N, 12);
+    panda_rod_flush(work->flushed.Lambda_0o, 36);
+    panda_rod_flush(work->flushed.alpha_d, 2);
+    panda_rod_flush(work->flushed.z, 2);
+    panda_rod_flush(work->flushed.k_p, 2);
+    panda_rod_flush(work->flushed.k_i, 2);
+    panda_rod_flush(work->flushed.dt, 1);
+    in = &work->flushed;
+  }
   if (!panda_rod_symmetric(in->Lambda_0o, 6)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
-  if (!panda_rod_positive(in->dt, 1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
+  if (!panda_rod_in_range(in->dt, 1, 1e-06, 0.1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   work->arg[0] = in->f_meas;
   work->arg[1] = in->theta;
   work->arg[2] = in->N;
@@ -20367,6 +20438,14 @@ int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_pro
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->A, 36) || panda_rod_tiny(in->B, 36)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.N, 12);
+    panda_rod_flush(work->flushed.T, 24);
+    panda_rod_flush(work->flushed.A, 36);
+    panda_rod_flush(work->flushed.B, 36);
+    in = &work->flushed;
+  }
   if (!panda_rod_symmetric(in->A, 6)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   if (!panda_rod_symmetric(in->B, 6)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }
   work->arg[0] = in->N;
@@ -20424,6 +20503,14 @@ int panda_rod_projections_general_eval(const panda_rod_projections_general_in* i
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->N_prime, 24) || !panda_rod_finite(in->T_prime, 12)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->N_prime, 24) || panda_rod_tiny(in->T_prime, 12)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.N, 12);
+    panda_rod_flush(work->flushed.T, 24);
+    panda_rod_flush(work->flushed.N_prime, 24);
+    panda_rod_flush(work->flushed.T_prime, 12);
+    in = &work->flushed;
+  }
   work->arg[0] = in->N;
   work->arg[1] = in->T;
   work->arg[2] = in->N_prime;
@@ -20474,6 +20561,11 @@ int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_compl
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
   if (!panda_rod_finite(in->N, 12)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (panda_rod_tiny(in->N, 12)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_rod_flush(work->flushed.N, 12);
+    in = &work->flushed;
+  }
   work->arg[0] = in->N;
   work->res[0] = out->T;
   work->res[1] = out->pivot_ratio;

@@ -6258,6 +6258,20 @@ static int ur5_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 const ur5_joint_info ur5_joints[UR5_NJOINTS] = {
   {"shoulder_pan_joint", UR5_JOINT_REVOLUTE, 0, 0, -6.28318530718, 6.28318530718, 3.15, 150.0},
   {"shoulder_lift_joint", UR5_JOINT_REVOLUTE, 1, 1, -6.28318530718, 6.28318530718, 3.15, 150.0},
@@ -6313,6 +6327,12 @@ int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dyna
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
   if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_flush(work->flushed.q, 6);
+    ur5_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -6363,6 +6383,13 @@ int ur5_inverse_dynamics_eval(const ur5_inverse_dynamics_in* in, ur5_inverse_dyn
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
   if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6) || !ur5_finite(in->q_ddot, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6) || ur5_tiny(in->q_ddot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_flush(work->flushed.q, 6);
+    ur5_flush(work->flushed.q_dot, 6);
+    ur5_flush(work->flushed.q_ddot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;
@@ -6410,6 +6437,12 @@ int ur5_coriolis_eval(const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_cori
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_coriolis_zero(out); return UR5_STATUS_NULL_POINTER; }
   if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_flush(work->flushed.q, 6);
+    ur5_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->C;
@@ -6458,6 +6491,11 @@ int ur5_euler_pose_eval(const ur5_euler_pose_in* in, ur5_euler_pose_out* out, ur
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_euler_pose_zero(out); return UR5_STATUS_NULL_POINTER; }
   if (!ur5_finite(in->q, 6)) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (ur5_tiny(in->q, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_flush(work->flushed.q, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->res[0] = out->X;
   work->res[1] = out->P;
@@ -6504,6 +6542,13 @@ int ur5_regressor_eval(const ur5_regressor_in* in, ur5_regressor_out* out, ur5_r
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regressor_zero(out); return UR5_STATUS_NULL_POINTER; }
   if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6) || !ur5_finite(in->q_ddot, 6)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6) || ur5_tiny(in->q_ddot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_flush(work->flushed.q, 6);
+    ur5_flush(work->flushed.q_dot, 6);
+    ur5_flush(work->flushed.q_ddot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->q_ddot;

@@ -26,17 +26,21 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_cone_groove_dynamics_eval            <= 72 bytes
- *   ur5_cone_groove_contact_eval             <= 56 bytes
- *   ur5_cone_groove_decoupled_control_eval   <= 136 bytes
+ *   ur5_cone_groove_dynamics_eval            <= 88 bytes
+ *   ur5_cone_groove_contact_eval             <= 72 bytes
+ *   ur5_cone_groove_decoupled_control_eval   <= 176 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_CONE_GROOVE_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * UR5_CONE_GROOVE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against UR5_CONE_GROOVE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below UR5_CONE_GROOVE_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -53,15 +57,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -84,15 +95,20 @@ extern "C" {
 #define UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define UR5_CONE_GROOVE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define UR5_CONE_GROOVE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define UR5_CONE_GROOVE_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_CONE_GROOVE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define UR5_CONE_GROOVE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define UR5_CONE_GROOVE_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define UR5_CONE_GROOVE_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define UR5_CONE_GROOVE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_CONE_GROOVE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_CONE_GROOVE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define UR5_CONE_GROOVE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define UR5_CONE_GROOVE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define UR5_CONE_GROOVE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_CONE_GROOVE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define UR5_CONE_GROOVE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -134,7 +150,7 @@ int ur5_cone_groove_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_cone_groove_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_cone_groove_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -181,7 +197,8 @@ typedef struct {
   casadi_real J[UR5_CONE_GROOVE_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[UR5_CONE_GROOVE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_cone_groove_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_cone_groove_dynamics_in flushed;  /* the inputs with |x| < UR5_CONE_GROOVE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -203,7 +220,7 @@ int ur5_cone_groove_dynamics_eval_batch(long n, const ur5_cone_groove_dynamics_i
 size_t ur5_cone_groove_dynamics_sizeof(int which);
 
 /* ==== ur5_cone_groove_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -244,7 +261,8 @@ typedef struct {
   casadi_real T_dot_beta[UR5_CONE_GROOVE_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[UR5_CONE_GROOVE_CONTACT_OUT_THETA_LEN];
 } ur5_cone_groove_contact_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_cone_groove_contact_in flushed;  /* the inputs with |x| < UR5_CONE_GROOVE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
   casadi_real* res[4];
   casadi_int iw[1];
@@ -266,7 +284,7 @@ int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in*
 size_t ur5_cone_groove_contact_sizeof(int which);
 
 /* ==== ur5_cone_groove_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 136 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 176 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -368,7 +386,8 @@ typedef struct {
   casadi_real f_c_cmd[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
   casadi_real pivot_ratio[UR5_CONE_GROOVE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_cone_groove_decoupled_control_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_cone_groove_decoupled_control_in flushed;  /* the inputs with |x| < UR5_CONE_GROOVE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
   casadi_real* res[7];
   casadi_int iw[1];

@@ -12728,6 +12728,20 @@ static int ur5_crank_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_crank_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_crank_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int ur5_crank_positive(const casadi_real* x, int n) {
   int k, ok = 1;
@@ -12735,12 +12749,15 @@ static int ur5_crank_positive(const casadi_real* x, int n) {
   return ok;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int ur5_crank_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -12835,6 +12852,12 @@ int ur5_crank_dynamics_eval(const ur5_crank_dynamics_in* in, ur5_crank_dynamics_
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6)) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.q, 6);
+    ur5_crank_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -12892,6 +12915,13 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->env_params, 2)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->env_params, 2)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.s, 2);
+    ur5_crank_flush(work->flushed.s_dot, 2);
+    ur5_crank_flush(work->flushed.env_params, 2);
+    in = &work->flushed;
+  }
   if (!ur5_crank_positive(in->env_params, 2)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   work->arg[0] = in->s;
   work->arg[1] = in->s_dot;
@@ -12957,6 +12987,16 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->u, 6) || !ur5_crank_finite(in->env_params, 2)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->u, 6) || ur5_crank_tiny(in->env_params, 2)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.q, 6);
+    ur5_crank_flush(work->flushed.q_dot, 6);
+    ur5_crank_flush(work->flushed.s, 2);
+    ur5_crank_flush(work->flushed.s_dot, 2);
+    ur5_crank_flush(work->flushed.u, 6);
+    ur5_crank_flush(work->flushed.env_params, 2);
+    in = &work->flushed;
+  }
   if (!ur5_crank_positive(in->env_params, 2)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
@@ -13023,6 +13063,14 @@ int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_c
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->v_m, 6) || !ur5_crank_finite(in->F_m, 6) || !ur5_crank_finite(in->W, 36)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->v_m, 6) || ur5_crank_tiny(in->F_m, 6) || ur5_crank_tiny(in->W, 36)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.s, 2);
+    ur5_crank_flush(work->flushed.v_m, 6);
+    ur5_crank_flush(work->flushed.F_m, 6);
+    ur5_crank_flush(work->flushed.W, 36);
+    in = &work->flushed;
+  }
   { casadi_real l[36]; if (!ur5_crank_spd(in->W, 6, 0.0, l)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->s;
   work->arg[1] = in->v_m;
@@ -13085,6 +13133,14 @@ int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinat
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s_guess, 2) || !ur5_crank_finite(in->A, 6)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s_guess, 2) || ur5_crank_tiny(in->A, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.q, 6);
+    ur5_crank_flush(work->flushed.q_dot, 6);
+    ur5_crank_flush(work->flushed.s_guess, 2);
+    ur5_crank_flush(work->flushed.A, 6);
+    in = &work->flushed;
+  }
   if (!ur5_crank_positive(in->A, 6)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
@@ -13181,6 +13237,26 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->lambda_m, 5) || !ur5_crank_finite(in->env_params, 2) || !ur5_crank_finite(in->s_K_des, 1) || !ur5_crank_finite(in->s_dot_K_des, 1) || !ur5_crank_finite(in->s_ddot_K_des, 1) || !ur5_crank_finite(in->K_P, 1) || !ur5_crank_finite(in->K_V, 1) || !ur5_crank_finite(in->lambda_A_des, 1) || !ur5_crank_finite(in->K_FA, 1) || !ur5_crank_finite(in->lambda_R_des, 4) || !ur5_crank_finite(in->K_FR, 16) || !ur5_crank_finite(in->tau_0, 6)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_INPUT);
+  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->lambda_m, 5) || ur5_crank_tiny(in->env_params, 2) || ur5_crank_tiny(in->s_K_des, 1) || ur5_crank_tiny(in->s_dot_K_des, 1) || ur5_crank_tiny(in->s_ddot_K_des, 1) || ur5_crank_tiny(in->K_P, 1) || ur5_crank_tiny(in->K_V, 1) || ur5_crank_tiny(in->lambda_A_des, 1) || ur5_crank_tiny(in->K_FA, 1) || ur5_crank_tiny(in->lambda_R_des, 4) || ur5_crank_tiny(in->K_FR, 16) || ur5_crank_tiny(in->tau_0, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.q, 6);
+    ur5_crank_flush(work->flushed.q_dot, 6);
+    ur5_crank_flush(work->flushed.s, 2);
+    ur5_crank_flush(work->flushed.s_dot, 2);
+    ur5_crank_flush(work->flushed.lambda_m, 5);
+    ur5_crank_flush(work->flushed.env_params, 2);
+    ur5_crank_flush(work->flushed.s_K_des, 1);
+    ur5_crank_flush(work->flushed.s_dot_K_des, 1);
+    ur5_crank_flush(work->flushed.s_ddot_K_des, 1);
+    ur5_crank_flush(work->flushed.K_P, 1);
+    ur5_crank_flush(work->flushed.K_V, 1);
+    ur5_crank_flush(work->flushed.lambda_A_des, 1);
+    ur5_crank_flush(work->flushed.K_FA, 1);
+    ur5_crank_flush(work->flushed.lambda_R_des, 4);
+    ur5_crank_flush(work->flushed.K_FR, 16);
+    ur5_crank_flush(work->flushed.tau_0, 6);
+    in = &work->flushed;
+  }
   if (!ur5_crank_positive(in->env_params, 2)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_INVALID_INPUT);
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_P, 1, 0.0, l)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_INVALID_INPUT); }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_V, 1, 0.0, l)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_INVALID_INPUT); }
@@ -13308,6 +13384,29 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
   if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->lambda_m, 5) || !ur5_crank_finite(in->env_params, 2) || !ur5_crank_finite(in->s_D_des, 1) || !ur5_crank_finite(in->s_dot_D_des, 1) || !ur5_crank_finite(in->s_ddot_D_des, 1) || !ur5_crank_finite(in->K_PD, 1) || !ur5_crank_finite(in->K_VD, 1) || !ur5_crank_finite(in->s_K_des, 1) || !ur5_crank_finite(in->s_dot_K_des, 1) || !ur5_crank_finite(in->s_ddot_K_des, 1) || !ur5_crank_finite(in->K_P, 1) || !ur5_crank_finite(in->K_V, 1) || !ur5_crank_finite(in->lambda_R_des, 4) || !ur5_crank_finite(in->K_FR, 16) || !ur5_crank_finite(in->tau_0, 6)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_INPUT);
+  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->lambda_m, 5) || ur5_crank_tiny(in->env_params, 2) || ur5_crank_tiny(in->s_D_des, 1) || ur5_crank_tiny(in->s_dot_D_des, 1) || ur5_crank_tiny(in->s_ddot_D_des, 1) || ur5_crank_tiny(in->K_PD, 1) || ur5_crank_tiny(in->K_VD, 1) || ur5_crank_tiny(in->s_K_des, 1) || ur5_crank_tiny(in->s_dot_K_des, 1) || ur5_crank_tiny(in->s_ddot_K_des, 1) || ur5_crank_tiny(in->K_P, 1) || ur5_crank_tiny(in->K_V, 1) || ur5_crank_tiny(in->lambda_R_des, 4) || ur5_crank_tiny(in->K_FR, 16) || ur5_crank_tiny(in->tau_0, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_crank_flush(work->flushed.q, 6);
+    ur5_crank_flush(work->flushed.q_dot, 6);
+    ur5_crank_flush(work->flushed.s, 2);
+    ur5_crank_flush(work->flushed.s_dot, 2);
+    ur5_crank_flush(work->flushed.lambda_m, 5);
+    ur5_crank_flush(work->flushed.env_params, 2);
+    ur5_crank_flush(work->flushed.s_D_des, 1);
+    ur5_crank_flush(work->flushed.s_dot_D_des, 1);
+    ur5_crank_flush(work->flushed.s_ddot_D_des, 1);
+    ur5_crank_flush(work->flushed.K_PD, 1);
+    ur5_crank_flush(work->flushed.K_VD, 1);
+    ur5_crank_flush(work->flushed.s_K_des, 1);
+    ur5_crank_flush(work->flushed.s_dot_K_des, 1);
+    ur5_crank_flush(work->flushed.s_ddot_K_des, 1);
+    ur5_crank_flush(work->flushed.K_P, 1);
+    ur5_crank_flush(work->flushed.K_V, 1);
+    ur5_crank_flush(work->flushed.lambda_R_des, 4);
+    ur5_crank_flush(work->flushed.K_FR, 16);
+    ur5_crank_flush(work->flushed.tau_0, 6);
+    in = &work->flushed;
+  }
   if (!ur5_crank_positive(in->env_params, 2)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_INVALID_INPUT);
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_PD, 1, 0.0, l)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_INVALID_INPUT); }
   { casadi_real l[1]; if (!ur5_crank_spd(in->K_VD, 1, 0.0, l)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_INVALID_INPUT); }

@@ -6240,12 +6240,29 @@ static int ur5_edge_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_edge_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_edge_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int ur5_edge_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -6318,6 +6335,12 @@ int ur5_edge_dynamics_eval(const ur5_edge_dynamics_in* in, ur5_edge_dynamics_out
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
   if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (ur5_edge_tiny(in->q, 6) || ur5_edge_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_edge_flush(work->flushed.q, 6);
+    ur5_edge_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -6371,6 +6394,13 @@ int ur5_edge_contact_eval(const ur5_edge_contact_in* in, ur5_edge_contact_out* o
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
   if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6) || !ur5_edge_finite(in->v_e, 6)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (ur5_edge_tiny(in->q, 6) || ur5_edge_tiny(in->q_dot, 6) || ur5_edge_tiny(in->v_e, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_edge_flush(work->flushed.q, 6);
+    ur5_edge_flush(work->flushed.q_dot, 6);
+    ur5_edge_flush(work->flushed.v_e, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->v_e;
@@ -6456,6 +6486,22 @@ int ur5_edge_decoupled_control_eval(const ur5_edge_decoupled_control_in* in, ur5
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
   if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6) || !ur5_edge_finite(in->N, 12) || !ur5_edge_finite(in->T, 24) || !ur5_edge_finite(in->T_dot_beta, 6) || !ur5_edge_finite(in->Phi_e, 36) || !ur5_edge_finite(in->b_e, 6) || !ur5_edge_finite(in->A, 36) || !ur5_edge_finite(in->B, 36) || !ur5_edge_finite(in->theta_dot_prime_u, 6) || !ur5_edge_finite(in->f_c_u, 6) || !ur5_edge_finite(in->tau_0, 6)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_NONFINITE_INPUT);
+  if (ur5_edge_tiny(in->q, 6) || ur5_edge_tiny(in->q_dot, 6) || ur5_edge_tiny(in->N, 12) || ur5_edge_tiny(in->T, 24) || ur5_edge_tiny(in->T_dot_beta, 6) || ur5_edge_tiny(in->Phi_e, 36) || ur5_edge_tiny(in->b_e, 6) || ur5_edge_tiny(in->A, 36) || ur5_edge_tiny(in->B, 36) || ur5_edge_tiny(in->theta_dot_prime_u, 6) || ur5_edge_tiny(in->f_c_u, 6) || ur5_edge_tiny(in->tau_0, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_edge_flush(work->flushed.q, 6);
+    ur5_edge_flush(work->flushed.q_dot, 6);
+    ur5_edge_flush(work->flushed.N, 12);
+    ur5_edge_flush(work->flushed.T, 24);
+    ur5_edge_flush(work->flushed.T_dot_beta, 6);
+    ur5_edge_flush(work->flushed.Phi_e, 36);
+    ur5_edge_flush(work->flushed.b_e, 6);
+    ur5_edge_flush(work->flushed.A, 36);
+    ur5_edge_flush(work->flushed.B, 36);
+    ur5_edge_flush(work->flushed.theta_dot_prime_u, 6);
+    ur5_edge_flush(work->flushed.f_c_u, 6);
+    ur5_edge_flush(work->flushed.tau_0, 6);
+    in = &work->flushed;
+  }
   if (!ur5_edge_symmetric(in->Phi_e, 6)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_INVALID_INPUT);
   if (!ur5_edge_symmetric(in->A, 6)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_INVALID_INPUT);
   if (!ur5_edge_symmetric(in->B, 6)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_INVALID_INPUT);

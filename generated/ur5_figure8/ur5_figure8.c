@@ -9143,10 +9143,31 @@ static int ur5_figure8_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_figure8_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_figure8_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int ur5_figure8_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int ur5_figure8_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -9219,6 +9240,12 @@ int ur5_figure8_dynamics_eval(const ur5_figure8_dynamics_in* in, ur5_figure8_dyn
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
   if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_figure8_flush(work->flushed.q, 6);
+    ur5_figure8_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -9272,6 +9299,12 @@ int ur5_figure8_surface_eval(const ur5_figure8_surface_in* in, ur5_figure8_surfa
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
   if (!ur5_figure8_finite(in->u, 5) || !ur5_figure8_finite(in->u_dot, 5)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (ur5_figure8_tiny(in->u, 5) || ur5_figure8_tiny(in->u_dot, 5)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_figure8_flush(work->flushed.u, 5);
+    ur5_figure8_flush(work->flushed.u_dot, 5);
+    in = &work->flushed;
+  }
   work->arg[0] = in->u;
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
@@ -9323,6 +9356,12 @@ int ur5_figure8_surface_coordinates_eval(const ur5_figure8_surface_coordinates_i
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
   if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_figure8_flush(work->flushed.q, 6);
+    ur5_figure8_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->u;
@@ -9376,6 +9415,15 @@ int ur5_figure8_surface_dynamics_eval(const ur5_figure8_surface_dynamics_in* in,
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
   if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u, 5) || !ur5_figure8_finite(in->u_dot, 5) || !ur5_figure8_finite(in->tau, 6)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6) || ur5_figure8_tiny(in->u, 5) || ur5_figure8_tiny(in->u_dot, 5) || ur5_figure8_tiny(in->tau, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_figure8_flush(work->flushed.q, 6);
+    ur5_figure8_flush(work->flushed.q_dot, 6);
+    ur5_figure8_flush(work->flushed.u, 5);
+    ur5_figure8_flush(work->flushed.u_dot, 5);
+    ur5_figure8_flush(work->flushed.tau, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u;
@@ -9471,10 +9519,26 @@ int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_fig
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
   if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u_d, 5) || !ur5_figure8_finite(in->u_dot_d, 5) || !ur5_figure8_finite(in->u_ddot_d, 5) || !ur5_figure8_finite(in->lambda_d, 1) || !ur5_figure8_finite(in->f_meas, 6) || !ur5_figure8_finite(in->z, 1) || !ur5_figure8_finite(in->k_p, 1) || !ur5_figure8_finite(in->k_v, 1) || !ur5_figure8_finite(in->k_f, 1) || !ur5_figure8_finite(in->dt, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_INPUT);
+  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6) || ur5_figure8_tiny(in->u_d, 5) || ur5_figure8_tiny(in->u_dot_d, 5) || ur5_figure8_tiny(in->u_ddot_d, 5) || ur5_figure8_tiny(in->lambda_d, 1) || ur5_figure8_tiny(in->f_meas, 6) || ur5_figure8_tiny(in->z, 1) || ur5_figure8_tiny(in->k_p, 1) || ur5_figure8_tiny(in->k_v, 1) || ur5_figure8_tiny(in->k_f, 1) || ur5_figure8_tiny(in->dt, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_figure8_flush(work->flushed.q, 6);
+    ur5_figure8_flush(work->flushed.q_dot, 6);
+    ur5_figure8_flush(work->flushed.u_d, 5);
+    ur5_figure8_flush(work->flushed.u_dot_d, 5);
+    ur5_figure8_flush(work->flushed.u_ddot_d, 5);
+    ur5_figure8_flush(work->flushed.lambda_d, 1);
+    ur5_figure8_flush(work->flushed.f_meas, 6);
+    ur5_figure8_flush(work->flushed.z, 1);
+    ur5_figure8_flush(work->flushed.k_p, 1);
+    ur5_figure8_flush(work->flushed.k_v, 1);
+    ur5_figure8_flush(work->flushed.k_f, 1);
+    ur5_figure8_flush(work->flushed.dt, 1);
+    in = &work->flushed;
+  }
   if (!ur5_figure8_positive(in->k_p, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_INVALID_INPUT);
   if (!ur5_figure8_positive(in->k_v, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_INVALID_INPUT);
   if (!ur5_figure8_positive(in->k_f, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_INVALID_INPUT);
-  if (!ur5_figure8_positive(in->dt, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_INVALID_INPUT);
+  if (!ur5_figure8_in_range(in->dt, 1, 1e-06, 0.1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;

@@ -26,19 +26,23 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_figure8_dynamics_eval                <= 72 bytes
- *   ur5_figure8_surface_eval                 <= 24 bytes
- *   ur5_figure8_surface_coordinates_eval     <= 40 bytes
- *   ur5_figure8_surface_dynamics_eval        <= 40 bytes
- *   ur5_figure8_cole_control_eval            <= 136 bytes
+ *   ur5_figure8_dynamics_eval                <= 88 bytes
+ *   ur5_figure8_surface_eval                 <= 40 bytes
+ *   ur5_figure8_surface_coordinates_eval     <= 48 bytes
+ *   ur5_figure8_surface_dynamics_eval        <= 56 bytes
+ *   ur5_figure8_cole_control_eval            <= 192 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_FIGURE8_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below UR5_FIGURE8_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -55,15 +59,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -86,15 +97,20 @@ extern "C" {
 #define UR5_FIGURE8_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_FIGURE8_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define UR5_FIGURE8_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define UR5_FIGURE8_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define UR5_FIGURE8_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_FIGURE8_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define UR5_FIGURE8_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define UR5_FIGURE8_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define UR5_FIGURE8_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define UR5_FIGURE8_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define UR5_FIGURE8_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_FIGURE8_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define UR5_FIGURE8_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define UR5_FIGURE8_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define UR5_FIGURE8_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_FIGURE8_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define UR5_FIGURE8_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -137,7 +153,7 @@ int ur5_figure8_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_figure8_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_figure8_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -184,7 +200,8 @@ typedef struct {
   casadi_real J[UR5_FIGURE8_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[UR5_FIGURE8_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_figure8_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_figure8_dynamics_in flushed;  /* the inputs with |x| < UR5_FIGURE8_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -206,7 +223,7 @@ int ur5_figure8_dynamics_eval_batch(long n, const ur5_figure8_dynamics_in* in, u
 size_t ur5_figure8_dynamics_sizeof(int which);
 
 /* ==== ur5_figure8_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
  *
  * Inputs:
  *   u[5] surface parameters (r)
@@ -241,7 +258,8 @@ typedef struct {
   casadi_real J_r_dot_u_dot[UR5_FIGURE8_SURFACE_OUT_J_R_DOT_U_DOT_LEN];
   casadi_real B[UR5_FIGURE8_SURFACE_OUT_B_LEN];
 } ur5_figure8_surface_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_figure8_surface_in flushed;  /* the inputs with |x| < UR5_FIGURE8_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[4];
   casadi_int iw[1];
@@ -263,7 +281,7 @@ int ur5_figure8_surface_eval_batch(long n, const ur5_figure8_surface_in* in, ur5
 size_t ur5_figure8_surface_sizeof(int which);
 
 /* ==== ur5_figure8_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 48 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -296,7 +314,8 @@ typedef struct {
   casadi_real X[UR5_FIGURE8_SURFACE_COORDINATES_OUT_X_LEN];
   casadi_real residual[UR5_FIGURE8_SURFACE_COORDINATES_OUT_RESIDUAL_LEN];
 } ur5_figure8_surface_coordinates_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_figure8_surface_coordinates_in flushed;  /* the inputs with |x| < UR5_FIGURE8_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[4];
   casadi_int iw[1];
@@ -318,7 +337,7 @@ int ur5_figure8_surface_coordinates_eval_batch(long n, const ur5_figure8_surface
 size_t ur5_figure8_surface_coordinates_sizeof(int which);
 
 /* ==== ur5_figure8_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 56 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -370,7 +389,8 @@ typedef struct {
   casadi_real lambda[UR5_FIGURE8_SURFACE_DYNAMICS_OUT_LAMBDA_LEN];
   casadi_real pivot_ratio[UR5_FIGURE8_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } ur5_figure8_surface_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_figure8_surface_dynamics_in flushed;  /* the inputs with |x| < UR5_FIGURE8_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
@@ -392,7 +412,7 @@ int ur5_figure8_surface_dynamics_eval_batch(long n, const ur5_figure8_surface_dy
 size_t ur5_figure8_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_figure8_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 136 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 192 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -422,7 +442,7 @@ size_t ur5_figure8_surface_dynamics_sizeof(int which);
  *       checked: positive
  *   dt[1] sample time
  *       unit s; symbol Deltat; z^+ = z + Deltat e_f, (20), 001
- *       checked: positive
+ *       checked: range
  * Outputs:
  *   tau[6] joint torque command
  *       unit N m|N; symbol tau; (24), 001
@@ -501,7 +521,8 @@ typedef struct {
   casadi_real residual[UR5_FIGURE8_COLE_CONTROL_OUT_RESIDUAL_LEN];
   casadi_real pivot_ratio[UR5_FIGURE8_COLE_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_figure8_cole_control_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_figure8_cole_control_in flushed;  /* the inputs with |x| < UR5_FIGURE8_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
   casadi_real* res[11];
   casadi_int iw[1];

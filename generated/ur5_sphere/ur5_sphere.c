@@ -9132,10 +9132,31 @@ static int ur5_sphere_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_sphere_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_sphere_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int ur5_sphere_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int ur5_sphere_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -9208,6 +9229,12 @@ int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynami
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
   if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_sphere_flush(work->flushed.q, 6);
+    ur5_sphere_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -9261,6 +9288,12 @@ int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
   if (!ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (ur5_sphere_tiny(in->u, 3) || ur5_sphere_tiny(in->u_dot, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_sphere_flush(work->flushed.u, 3);
+    ur5_sphere_flush(work->flushed.u_dot, 3);
+    in = &work->flushed;
+  }
   work->arg[0] = in->u;
   work->arg[1] = in->u_dot;
   work->res[0] = out->phi;
@@ -9312,6 +9345,12 @@ int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in*
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
   if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_sphere_flush(work->flushed.q, 6);
+    ur5_sphere_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->u;
@@ -9365,6 +9404,15 @@ int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, u
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
   if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3) || !ur5_sphere_finite(in->tau, 6)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6) || ur5_sphere_tiny(in->u, 3) || ur5_sphere_tiny(in->u_dot, 3) || ur5_sphere_tiny(in->tau, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_sphere_flush(work->flushed.q, 6);
+    ur5_sphere_flush(work->flushed.q_dot, 6);
+    ur5_sphere_flush(work->flushed.u, 3);
+    ur5_sphere_flush(work->flushed.u_dot, 3);
+    ur5_sphere_flush(work->flushed.tau, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u;
@@ -9460,10 +9508,26 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
   if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u_d, 3) || !ur5_sphere_finite(in->u_dot_d, 3) || !ur5_sphere_finite(in->u_ddot_d, 3) || !ur5_sphere_finite(in->lambda_d, 3) || !ur5_sphere_finite(in->f_meas, 6) || !ur5_sphere_finite(in->z, 3) || !ur5_sphere_finite(in->k_p, 1) || !ur5_sphere_finite(in->k_v, 1) || !ur5_sphere_finite(in->k_f, 1) || !ur5_sphere_finite(in->dt, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_INPUT);
+  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6) || ur5_sphere_tiny(in->u_d, 3) || ur5_sphere_tiny(in->u_dot_d, 3) || ur5_sphere_tiny(in->u_ddot_d, 3) || ur5_sphere_tiny(in->lambda_d, 3) || ur5_sphere_tiny(in->f_meas, 6) || ur5_sphere_tiny(in->z, 3) || ur5_sphere_tiny(in->k_p, 1) || ur5_sphere_tiny(in->k_v, 1) || ur5_sphere_tiny(in->k_f, 1) || ur5_sphere_tiny(in->dt, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_sphere_flush(work->flushed.q, 6);
+    ur5_sphere_flush(work->flushed.q_dot, 6);
+    ur5_sphere_flush(work->flushed.u_d, 3);
+    ur5_sphere_flush(work->flushed.u_dot_d, 3);
+    ur5_sphere_flush(work->flushed.u_ddot_d, 3);
+    ur5_sphere_flush(work->flushed.lambda_d, 3);
+    ur5_sphere_flush(work->flushed.f_meas, 6);
+    ur5_sphere_flush(work->flushed.z, 3);
+    ur5_sphere_flush(work->flushed.k_p, 1);
+    ur5_sphere_flush(work->flushed.k_v, 1);
+    ur5_sphere_flush(work->flushed.k_f, 1);
+    ur5_sphere_flush(work->flushed.dt, 1);
+    in = &work->flushed;
+  }
   if (!ur5_sphere_positive(in->k_p, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);
   if (!ur5_sphere_positive(in->k_v, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);
   if (!ur5_sphere_positive(in->k_f, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);
-  if (!ur5_sphere_positive(in->dt, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);
+  if (!ur5_sphere_in_range(in->dt, 1, 1e-06, 0.1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->u_d;

@@ -11874,6 +11874,20 @@ static int ur5_spring_plate_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_spring_plate_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_spring_plate_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int ur5_spring_plate_positive(const casadi_real* x, int n) {
   int k, ok = 1;
@@ -11881,12 +11895,15 @@ static int ur5_spring_plate_positive(const casadi_real* x, int n) {
   return ok;
 }
 
-/* 1 if the n x n column-major a is symmetric: relative 1e-09 per entry pair. */
+/* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
+   (against the matrix's scale; the maximum cannot overflow). */
 static int ur5_spring_plate_symmetric(const casadi_real* a, int n) {
   int i, j, ok = 1;
+  casadi_real scale = 0;
+  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
   for (j = 0; j < n; ++j)
     for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * (fabs(a[i + n * j]) + fabs(a[j + n * i]));
+      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
   return ok;
 }
 
@@ -11981,6 +11998,12 @@ int ur5_spring_plate_dynamics_eval(const ur5_spring_plate_dynamics_in* in, ur5_s
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.q, 6);
+    ur5_spring_plate_flush(work->flushed.q_dot, 6);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -12038,6 +12061,13 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->env_params, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.s, 4);
+    ur5_spring_plate_flush(work->flushed.s_dot, 4);
+    ur5_spring_plate_flush(work->flushed.env_params, 3);
+    in = &work->flushed;
+  }
   if (!ur5_spring_plate_positive(in->env_params, 3)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->s;
   work->arg[1] = in->s_dot;
@@ -12103,6 +12133,16 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->u, 6) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->u, 6) || ur5_spring_plate_tiny(in->env_params, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.q, 6);
+    ur5_spring_plate_flush(work->flushed.q_dot, 6);
+    ur5_spring_plate_flush(work->flushed.s, 4);
+    ur5_spring_plate_flush(work->flushed.s_dot, 4);
+    ur5_spring_plate_flush(work->flushed.u, 6);
+    ur5_spring_plate_flush(work->flushed.env_params, 3);
+    in = &work->flushed;
+  }
   if (!ur5_spring_plate_positive(in->env_params, 3)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
@@ -12169,6 +12209,14 @@ int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->v_m, 6) || !ur5_spring_plate_finite(in->F_m, 6) || !ur5_spring_plate_finite(in->W, 36)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->v_m, 6) || ur5_spring_plate_tiny(in->F_m, 6) || ur5_spring_plate_tiny(in->W, 36)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.s, 4);
+    ur5_spring_plate_flush(work->flushed.v_m, 6);
+    ur5_spring_plate_flush(work->flushed.F_m, 6);
+    ur5_spring_plate_flush(work->flushed.W, 36);
+    in = &work->flushed;
+  }
   { casadi_real l[36]; if (!ur5_spring_plate_spd(in->W, 6, 0.0, l)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; } }
   work->arg[0] = in->s;
   work->arg[1] = in->v_m;
@@ -12231,6 +12279,14 @@ int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environ
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s_guess, 4) || !ur5_spring_plate_finite(in->A, 6)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s_guess, 4) || ur5_spring_plate_tiny(in->A, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.q, 6);
+    ur5_spring_plate_flush(work->flushed.q_dot, 6);
+    ur5_spring_plate_flush(work->flushed.s_guess, 4);
+    ur5_spring_plate_flush(work->flushed.A, 6);
+    in = &work->flushed;
+  }
   if (!ur5_spring_plate_positive(in->A, 6)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
@@ -12327,6 +12383,26 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_A_des, 1) || !ur5_spring_plate_finite(in->K_FA, 1) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
+  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->lambda_m, 3) || ur5_spring_plate_tiny(in->env_params, 3) || ur5_spring_plate_tiny(in->s_K_des, 3) || ur5_spring_plate_tiny(in->s_dot_K_des, 3) || ur5_spring_plate_tiny(in->s_ddot_K_des, 3) || ur5_spring_plate_tiny(in->K_P, 9) || ur5_spring_plate_tiny(in->K_V, 9) || ur5_spring_plate_tiny(in->lambda_A_des, 1) || ur5_spring_plate_tiny(in->K_FA, 1) || ur5_spring_plate_tiny(in->lambda_R_des, 2) || ur5_spring_plate_tiny(in->K_FR, 4) || ur5_spring_plate_tiny(in->tau_0, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.q, 6);
+    ur5_spring_plate_flush(work->flushed.q_dot, 6);
+    ur5_spring_plate_flush(work->flushed.s, 4);
+    ur5_spring_plate_flush(work->flushed.s_dot, 4);
+    ur5_spring_plate_flush(work->flushed.lambda_m, 3);
+    ur5_spring_plate_flush(work->flushed.env_params, 3);
+    ur5_spring_plate_flush(work->flushed.s_K_des, 3);
+    ur5_spring_plate_flush(work->flushed.s_dot_K_des, 3);
+    ur5_spring_plate_flush(work->flushed.s_ddot_K_des, 3);
+    ur5_spring_plate_flush(work->flushed.K_P, 9);
+    ur5_spring_plate_flush(work->flushed.K_V, 9);
+    ur5_spring_plate_flush(work->flushed.lambda_A_des, 1);
+    ur5_spring_plate_flush(work->flushed.K_FA, 1);
+    ur5_spring_plate_flush(work->flushed.lambda_R_des, 2);
+    ur5_spring_plate_flush(work->flushed.K_FR, 4);
+    ur5_spring_plate_flush(work->flushed.tau_0, 6);
+    in = &work->flushed;
+  }
   if (!ur5_spring_plate_positive(in->env_params, 3)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_INVALID_INPUT);
   { casadi_real l[9]; if (!ur5_spring_plate_spd(in->K_P, 3, 0.0, l)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_INVALID_INPUT); }
   { casadi_real l[9]; if (!ur5_spring_plate_spd(in->K_V, 3, 0.0, l)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_INVALID_INPUT); }
@@ -12454,6 +12530,29 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
   if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_D_des, 1) || !ur5_spring_plate_finite(in->s_dot_D_des, 1) || !ur5_spring_plate_finite(in->s_ddot_D_des, 1) || !ur5_spring_plate_finite(in->K_PD, 1) || !ur5_spring_plate_finite(in->K_VD, 1) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
+  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->lambda_m, 3) || ur5_spring_plate_tiny(in->env_params, 3) || ur5_spring_plate_tiny(in->s_D_des, 1) || ur5_spring_plate_tiny(in->s_dot_D_des, 1) || ur5_spring_plate_tiny(in->s_ddot_D_des, 1) || ur5_spring_plate_tiny(in->K_PD, 1) || ur5_spring_plate_tiny(in->K_VD, 1) || ur5_spring_plate_tiny(in->s_K_des, 3) || ur5_spring_plate_tiny(in->s_dot_K_des, 3) || ur5_spring_plate_tiny(in->s_ddot_K_des, 3) || ur5_spring_plate_tiny(in->K_P, 9) || ur5_spring_plate_tiny(in->K_V, 9) || ur5_spring_plate_tiny(in->lambda_R_des, 2) || ur5_spring_plate_tiny(in->K_FR, 4) || ur5_spring_plate_tiny(in->tau_0, 6)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_spring_plate_flush(work->flushed.q, 6);
+    ur5_spring_plate_flush(work->flushed.q_dot, 6);
+    ur5_spring_plate_flush(work->flushed.s, 4);
+    ur5_spring_plate_flush(work->flushed.s_dot, 4);
+    ur5_spring_plate_flush(work->flushed.lambda_m, 3);
+    ur5_spring_plate_flush(work->flushed.env_params, 3);
+    ur5_spring_plate_flush(work->flushed.s_D_des, 1);
+    ur5_spring_plate_flush(work->flushed.s_dot_D_des, 1);
+    ur5_spring_plate_flush(work->flushed.s_ddot_D_des, 1);
+    ur5_spring_plate_flush(work->flushed.K_PD, 1);
+    ur5_spring_plate_flush(work->flushed.K_VD, 1);
+    ur5_spring_plate_flush(work->flushed.s_K_des, 3);
+    ur5_spring_plate_flush(work->flushed.s_dot_K_des, 3);
+    ur5_spring_plate_flush(work->flushed.s_ddot_K_des, 3);
+    ur5_spring_plate_flush(work->flushed.K_P, 9);
+    ur5_spring_plate_flush(work->flushed.K_V, 9);
+    ur5_spring_plate_flush(work->flushed.lambda_R_des, 2);
+    ur5_spring_plate_flush(work->flushed.K_FR, 4);
+    ur5_spring_plate_flush(work->flushed.tau_0, 6);
+    in = &work->flushed;
+  }
   if (!ur5_spring_plate_positive(in->env_params, 3)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_INVALID_INPUT);
   { casadi_real l[1]; if (!ur5_spring_plate_spd(in->K_PD, 1, 0.0, l)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_INVALID_INPUT); }
   { casadi_real l[1]; if (!ur5_spring_plate_spd(in->K_VD, 1, 0.0, l)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_INVALID_INPUT); }

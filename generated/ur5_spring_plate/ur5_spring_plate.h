@@ -26,21 +26,25 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_spring_plate_dynamics_eval           <= 72 bytes
- *   ur5_spring_plate_environment_eval        <= 24 bytes
- *   ur5_spring_plate_coupled_dynamics_eval   <= 56 bytes
- *   ur5_spring_plate_filter_measures_eval    <= 360 bytes
- *   ur5_spring_plate_environment_coordinates_eval <= 56 bytes
- *   ur5_spring_plate_force_control_eval      <= 200 bytes
- *   ur5_spring_plate_motion_control_eval     <= 200 bytes
+ *   ur5_spring_plate_dynamics_eval           <= 152 bytes
+ *   ur5_spring_plate_environment_eval        <= 104 bytes
+ *   ur5_spring_plate_coupled_dynamics_eval   <= 136 bytes
+ *   ur5_spring_plate_filter_measures_eval    <= 424 bytes
+ *   ur5_spring_plate_environment_coordinates_eval <= 136 bytes
+ *   ur5_spring_plate_force_control_eval      <= 320 bytes
+ *   ur5_spring_plate_motion_control_eval     <= 320 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPRING_PLATE_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below UR5_SPRING_PLATE_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -57,15 +61,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -88,15 +99,20 @@ extern "C" {
 #define UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_SPRING_PLATE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define UR5_SPRING_PLATE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define UR5_SPRING_PLATE_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define UR5_SPRING_PLATE_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_SPRING_PLATE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define UR5_SPRING_PLATE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define UR5_SPRING_PLATE_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define UR5_SPRING_PLATE_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define UR5_SPRING_PLATE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_SPRING_PLATE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define UR5_SPRING_PLATE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define UR5_SPRING_PLATE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define UR5_SPRING_PLATE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_SPRING_PLATE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define UR5_SPRING_PLATE_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -141,7 +157,7 @@ int ur5_spring_plate_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_spring_plate_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_spring_plate_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 152 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -188,7 +204,8 @@ typedef struct {
   casadi_real J[UR5_SPRING_PLATE_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[UR5_SPRING_PLATE_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_spring_plate_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_dynamics_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -210,7 +227,7 @@ int ur5_spring_plate_dynamics_eval_batch(long n, const ur5_spring_plate_dynamics
 size_t ur5_spring_plate_dynamics_sizeof(int which);
 
 /* ==== ur5_spring_plate_environment(s, s_dot, env_params) -> (p, T, T_dot_s_dot, Y, B_E, n_E, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 104 bytes.
  *
  * Inputs:
  *   s[4] environment coordinates (e): s_D, then s_K
@@ -265,7 +282,8 @@ typedef struct {
   casadi_real n_E[UR5_SPRING_PLATE_ENVIRONMENT_OUT_N_E_LEN];
   casadi_real pivot_ratio[UR5_SPRING_PLATE_ENVIRONMENT_OUT_PIVOT_RATIO_LEN];
 } ur5_spring_plate_environment_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_environment_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
   casadi_real* res[7];
   casadi_int iw[1];
@@ -287,7 +305,7 @@ int ur5_spring_plate_environment_eval_batch(long n, const ur5_spring_plate_envir
 size_t ur5_spring_plate_environment_sizeof(int which);
 
 /* ==== ur5_spring_plate_coupled_dynamics(q, q_dot, s, s_dot, u, env_params) -> (Q, m, Q_hat, m_hat, lambda_A, lambda_R, s_ddot_K, s_ddot_D, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 136 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -362,7 +380,8 @@ typedef struct {
   casadi_real s_ddot_D[UR5_SPRING_PLATE_COUPLED_DYNAMICS_OUT_S_DDOT_D_LEN];
   casadi_real pivot_ratio[UR5_SPRING_PLATE_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } ur5_spring_plate_coupled_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_coupled_dynamics_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[6];
   casadi_real* res[9];
   casadi_int iw[1];
@@ -384,7 +403,7 @@ int ur5_spring_plate_coupled_dynamics_eval_batch(long n, const ur5_spring_plate_
 size_t ur5_spring_plate_coupled_dynamics_sizeof(int which);
 
 /* ==== ur5_spring_plate_filter_measures(s, v_m, F_m, W) -> (s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 360 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 424 bytes.
  *
  * Inputs:
  *   s[4] environment coordinates (e): s_D, then s_K
@@ -433,7 +452,8 @@ typedef struct {
   casadi_real residual_F[UR5_SPRING_PLATE_FILTER_MEASURES_OUT_RESIDUAL_F_LEN];
   casadi_real pivot_ratio[UR5_SPRING_PLATE_FILTER_MEASURES_OUT_PIVOT_RATIO_LEN];
 } ur5_spring_plate_filter_measures_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_filter_measures_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[4];
   casadi_real* res[5];
   casadi_int iw[1];
@@ -455,7 +475,7 @@ int ur5_spring_plate_filter_measures_eval_batch(long n, const ur5_spring_plate_f
 size_t ur5_spring_plate_filter_measures_sizeof(int which);
 
 /* ==== ur5_spring_plate_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 136 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -511,7 +531,8 @@ typedef struct {
   casadi_real converged[UR5_SPRING_PLATE_ENVIRONMENT_COORDINATES_OUT_CONVERGED_LEN];
   casadi_real pivot_ratio[UR5_SPRING_PLATE_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_LEN];
 } ur5_spring_plate_environment_coordinates_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_environment_coordinates_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
@@ -533,7 +554,7 @@ int ur5_spring_plate_environment_coordinates_eval_batch(long n, const ur5_spring
 size_t ur5_spring_plate_environment_coordinates_sizeof(int which);
 
 /* ==== ur5_spring_plate_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 200 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 320 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -657,7 +678,8 @@ typedef struct {
   casadi_real e_K[UR5_SPRING_PLATE_FORCE_CONTROL_OUT_E_K_LEN];
   casadi_real pivot_ratio[UR5_SPRING_PLATE_FORCE_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_spring_plate_force_control_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_force_control_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[16];
   casadi_real* res[9];
   casadi_int iw[1];
@@ -679,7 +701,7 @@ int ur5_spring_plate_force_control_eval_batch(long n, const ur5_spring_plate_for
 size_t ur5_spring_plate_force_control_sizeof(int which);
 
 /* ==== ur5_spring_plate_motion_control(q, q_dot, s, s_dot, lambda_m, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 200 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 320 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -820,7 +842,8 @@ typedef struct {
   casadi_real e_K[UR5_SPRING_PLATE_MOTION_CONTROL_OUT_E_K_LEN];
   casadi_real pivot_ratio[UR5_SPRING_PLATE_MOTION_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_spring_plate_motion_control_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_spring_plate_motion_control_in flushed;  /* the inputs with |x| < UR5_SPRING_PLATE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[19];
   casadi_real* res[10];
   casadi_int iw[1];

@@ -14,14 +14,18 @@ positive: usable but degraded (the outputs are kept, finite, and a documented li
 iterate), +2 NEAR_SINGULAR (the scale-aware pivot ratio is below NEAR_SINGULAR_THRESHOLD but
 not below SINGULAR_THRESHOLD: the outputs are the law's, ill-conditioned), +3 SATURATED (a
 torque command was clipped to its effort or rate limit; the law's value is in
-``<port>_unsaturated``). A caller must treat any positive code as "usable with care" and log
-it.
+``<port>_unsaturated``), +4 OFF_MODEL (a residual of the measured state against the task's
+model is above its tolerance: the arm off its surface, the pen off its plane; the outputs are
+the law's at the measured state), +5 MARGIN_NOT_REACHED (a requested margin, e.g. the
+friction margin of a grasp, could not be met; the outputs are the law's best). A caller must
+treat any positive code as "usable with care" and log it.
 
 Ordering when several apply (docs/safety.md): the first refusal in the check order decides (a
 refusal always takes precedence over a degraded code); among degraded codes the largest wins
-(SATURATED > NEAR_SINGULAR > NOT_CONVERGED), which is also the batch rule ("most negative,
-else the largest"). Each degraded condition stays readable from its own output: ``converged``,
-``pivot_ratio`` against NEAR_SINGULAR_THRESHOLD, ``tau`` against ``tau_unsaturated``.
+(MARGIN_NOT_REACHED > OFF_MODEL > SATURATED > NEAR_SINGULAR > NOT_CONVERGED), which is also the
+batch rule ("most negative, else the largest"). Each degraded condition stays readable from its
+own output: ``converged``, ``pivot_ratio`` against NEAR_SINGULAR_THRESHOLD, ``tau`` against
+``tau_unsaturated``, a ``residual`` output against its tolerance, a ``margin`` output against 0.
 
 Safe torque: a torque-producing function (one with a ``saturate`` output) also has the output
 ``tau_safe`` = g(q) - D q_dot (gravity compensation and joint damping, derived per task). It is
@@ -74,8 +78,31 @@ UNIT_NORM_TOLERANCE = 1e-6
 """|c^2 + s^2 - 1| accepted for the (cos, sin) pair of a continuous joint in q before the safe
 torque is computed from it on a refusal (tau_safe stays zero otherwise)."""
 SYMMETRY_TOLERANCE = 1e-9
-"""Relative tolerance per entry pair, |a_ij - a_ji| <= tol (|a_ij| + |a_ji|), for inputs that
-must be symmetric."""
+"""Tolerance against the matrix's scale, |a_ij - a_ji| <= tol max_kl |a_kl|, for inputs that
+must be symmetric: a relative test per entry pair refused R I R^T built in floating point for
+an off-diagonal gap of 7.9e-19 (issue 13); the maximum, unlike a sum, cannot overflow."""
+PSD_TOLERANCE = 1e-9
+"""A ``psd`` input passes when shift I + A is positive definite for shift = tol max_j |a_jj|
+(positive semi-definite up to rounding at the matrix's scale; the zero matrix passes)."""
+DT_RANGE = (1e-6, 0.1)
+"""Sample times accepted by a ``range``-checked ``dt`` input, s: 1 MHz to 10 Hz. The sampled
+laws and their gain conditions are derived for a 1 kHz tick; dt = 1000 s was accepted before
+(issue 13)."""
+ORTHOGONALITY_TOLERANCE = 1e-9
+"""Largest |N^T T| accepted relative to |N| |T| (max-abs entry over the product of the
+columns' norms) where a law requires N^T T = 0 (paper 000 (3)); a ``condition`` output."""
+RESIDUAL_TOLERANCE = 1e-3
+"""Default tolerance of a ``residual`` output (m for positions, rad for angles, N for a force
+balance): above it the positive OFF_MODEL; a task overrides it with ``[safety]
+residual_tolerance``."""
+EULER_PITCH_MARGIN = 1e-2
+"""Smallest |cos(pitch)| accepted where a law inverts the roll-pitch-yaw rate map (its
+determinant is cos(pitch)): below it the call is refused (SINGULAR) before the torque grows
+like 1 / cos(pitch)."""
+TINY_INPUT = 1e-100
+"""Input entries with |x| < TINY_INPUT are read as 0 (flushed in a copy in the workspace): a
+subnormal input slowed a tick 7x (1.9 -> 14 us, issue 13), and no SI quantity of a robot is
+that small; 1e-100 keeps the products of the kernels (at most cubic in any input) normal."""
 
 STATUSES: tuple[Status, ...] = (
     Status(0, "OK", "success"),
@@ -89,11 +116,10 @@ STATUSES: tuple[Status, ...] = (
     Status(-5, "SINGULAR", f"the pivot ratio (smallest Cholesky pivot over the largest "
                            f"diagonal entry) is below {SINGULAR_THRESHOLD!r} (singular "
                            "configuration or ill-conditioned input); outputs are zero"),
-    Status(-6, "INVALID_INPUT", f"an input that must be symmetric is not (relative "
-                                f"{SYMMETRY_TOLERANCE!r} per entry pair), one that must be "
-                                "positive is not, or one that must be symmetric positive "
-                                "definite (or K with I + K positive definite) is not; outputs "
-                                "are zero"),
+    Status(-6, "INVALID_INPUT", "an input fails its declared check (symmetric, positive, "
+                                "nonnegative, within its range, (semi-)definite, unit (cos, "
+                                "sin) pairs in q) or a precondition the kernel evaluates (a "
+                                "'condition' output) does not hold; outputs are zero"),
     Status(1, "NOT_CONVERGED", "degraded: the fixed-iteration solve did not reach its "
                                "tolerance; outputs are the last iterate, finite, and usable "
                                "with care"),
@@ -102,6 +128,12 @@ STATUSES: tuple[Status, ...] = (
                                "outputs kept, ill-conditioned: use with care"),
     Status(3, "SATURATED", "degraded: a torque command was clipped to its effort (or rate) "
                            "limit; outputs kept, the law's value in <port>_unsaturated"),
+    Status(4, "OFF_MODEL", "degraded: a residual of the measured state against the task's model "
+                           "(off its surface, off its plane) is above its tolerance; outputs "
+                           "kept, the residual in its output"),
+    Status(5, "MARGIN_NOT_REACHED", "degraded: a requested margin (e.g. the friction margin of "
+                                    "a grasp) could not be met; outputs kept, the shortfall in "
+                                    "its margin output"),
 )
 STATUS_BY_LABEL = {s.label: s for s in STATUSES}
 STATUS_BY_CODE = {s.code: s for s in STATUSES}
@@ -112,7 +144,8 @@ class Check:
     """A check the generated wrapper applies to a port of a given kind, in the order of
     ``CHECKS``: every input is checked for finiteness first, then each input check, then the
     kernel runs, then each output guard, then every output is checked for finiteness, and last
-    each degraded check (``near_singular``, ``converged``, ``saturate``), whose status is
+    each degraded check (``near_singular``, ``converged``, ``saturate``, ``residual``,
+    ``margin``), whose status is
     positive: the outputs are kept, and the largest degraded code wins. Every refusal (negative
     status, outputs zero but ``tau_safe``) therefore takes precedence over a degraded code."""
 
@@ -124,15 +157,28 @@ class Check:
 
 CHECKS: tuple[Check, ...] = (
     Check("finite", "input", "NONFINITE_INPUT", "every entry of every input is finite"),
-    Check("symmetric", "input", "INVALID_INPUT",
-          f"square, |a_ij - a_ji| <= {SYMMETRY_TOLERANCE!r} (|a_ij| + |a_ji|) for i > j"),
+    Check("unit_pairs", "input", "INVALID_INPUT",
+          f"the input q (every function, robots with continuous joints): each (cos, sin) pair "
+          f"has |c^2 + s^2 - 1| <= {UNIT_NORM_TOLERANCE!r}"),
     Check("positive", "input", "INVALID_INPUT", "every entry > 0 (NaN is not)"),
+    Check("nonnegative", "input", "INVALID_INPUT", "every entry >= 0 (NaN is not)"),
+    Check("range", "input", "INVALID_INPUT",
+          "every entry within the port's closed range [lower, upper] (a dt: "
+          f"[{DT_RANGE[0]!r}, {DT_RANGE[1]!r}] s)"),
+    Check("symmetric", "input", "INVALID_INPUT",
+          f"square, |a_ij - a_ji| <= {SYMMETRY_TOLERANCE!r} max_kl |a_kl| for i > j"),
+    Check("psd", "input", "INVALID_INPUT",
+          f"square, symmetric as above, and shift I + A positive definite (every LDL^T pivot "
+          f"> 0) for shift = {PSD_TOLERANCE!r} max_j |a_jj| (positive semi-definite)"),
     Check("spd", "input", "INVALID_INPUT",
           "square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= "
           f"{PIVOT_THRESHOLD!r} a_jj (symmetric positive definite; NaN is not)"),
     Check("identity_plus_spd", "input", "INVALID_INPUT",
           "square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= "
           f"{PIVOT_THRESHOLD!r} (1 + k_jj) (I + K positive definite; K = 0 passes)"),
+    Check("condition", "output", "INVALID_INPUT",
+          "the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, "
+          "e.g. N^T T = 0 or a gain inside its derived region; NaN is not)"),
     Check("pivot", "output", "SINGULAR",
           f"the scalar output is not < {SINGULAR_THRESHOLD!r} (the smallest Cholesky pivot "
           "over the largest diagonal entry; NaN, from an overflow, is the finite check's)"),
@@ -144,17 +190,26 @@ CHECKS: tuple[Check, ...] = (
     Check("converged", "output", "NOT_CONVERGED",
           "the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the "
           "outputs are kept (degraded)"),
+    Check("residual", "output", "OFF_MODEL",
+          "the scalar output is <= the port's tolerance (a residual of the measured state "
+          "against the model); else the outputs are kept (degraded)"),
+    Check("margin", "output", "MARGIN_NOT_REACHED",
+          "the scalar output is >= 0 (a requested margin was met); else the outputs are kept "
+          "(degraded)"),
     Check("saturate", "output", "SATURATED",
           "each entry within its effort limit (and, with a torque_rate_limit, within "
           "rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, "
-          "the outputs kept (degraded; checked last)"),
+          "the outputs kept (degraded)"),
 )
 CHECK_BY_NAME = {c.name: c for c in CHECKS}
-PORT_CHECKS = {"input": ("symmetric", "positive", "spd", "identity_plus_spd"),
-               "output": ("pivot", "converged", "saturate", "safe")}
+PORT_CHECKS = {"input": ("symmetric", "positive", "nonnegative", "range", "psd", "spd",
+                         "identity_plus_spd"),
+               "output": ("condition", "pivot", "converged", "saturate", "residual", "margin",
+                          "safe")}
 """The checks a Port may declare (``finite`` and ``finite_output`` apply to every port;
-``near_singular`` to every ``pivot`` output). ``safe`` marks ``tau_safe``, the output a refusal
-keeps (module docstring); it is not a check that can fail."""
+``unit_pairs`` to every input named q; ``near_singular`` to every ``pivot`` output). ``safe``
+marks ``tau_safe``, the output a refusal keeps (module docstring); it is not a check that can
+fail."""
 
 
 def manifest_entry() -> dict[str, object]:
@@ -166,7 +221,12 @@ def manifest_entry() -> dict[str, object]:
                        "singular_threshold": SINGULAR_THRESHOLD,
                        "near_singular_threshold": NEAR_SINGULAR_THRESHOLD,
                        "unit_norm_tolerance": UNIT_NORM_TOLERANCE,
-                       "symmetry_tolerance": SYMMETRY_TOLERANCE},
+                       "symmetry_tolerance": SYMMETRY_TOLERANCE,
+                       "psd_tolerance": PSD_TOLERANCE, "dt_range": list(DT_RANGE),
+                       "tiny_input": TINY_INPUT,
+                       "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE,
+                       "residual_tolerance": RESIDUAL_TOLERANCE,
+                       "euler_pitch_margin": EULER_PITCH_MARGIN},
         "degraded_order": "the largest degraded code wins; any refusal first",
         "kept_on_refusal": ["tau_safe"],
         "checks": {c.name: {"applies_to": c.applies_to, "status": c.status, "rule": c.rule}
@@ -175,8 +235,10 @@ def manifest_entry() -> dict[str, object]:
 
 
 __all__ = [
-    "CHECKS", "CHECK_BY_NAME", "NEAR_SINGULAR_THRESHOLD", "PIVOT_FLOOR", "PIVOT_THRESHOLD",
+    "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN", "NEAR_SINGULAR_THRESHOLD",
+    "ORTHOGONALITY_TOLERANCE", "PSD_TOLERANCE", "RESIDUAL_TOLERANCE", "PIVOT_FLOOR",
+    "PIVOT_THRESHOLD",
     "PORT_CHECKS", "SINGULAR_THRESHOLD", "STATUSES", "UNIT_NORM_TOLERANCE",
-    "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "Check", "Status",
+    "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "TINY_INPUT", "Check", "Status",
     "manifest_entry",
 ]

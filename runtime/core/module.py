@@ -91,6 +91,7 @@ class PortLayout:
     offset: int
     size: int
     checks: tuple[str, ...] = ()  # the manifest's contract checks of the port
+    bounds: tuple[float, float] | None = None  # a range input's closed range
 
     @property
     def symmetric(self) -> bool:
@@ -99,6 +100,10 @@ class PortLayout:
     @property
     def positive(self) -> bool:
         return "positive" in self.checks
+
+    @property
+    def nonnegative(self) -> bool:
+        return "nonnegative" in self.checks
 
     @property
     def spd(self) -> bool:
@@ -145,7 +150,9 @@ def _layouts(entries: list[dict[str, object]]) -> list[PortLayout]:
         shape = tuple(int(s) for s in entry["shape"])  # type: ignore[attr-defined]
         size = int(np.prod(shape))
         checks = tuple(str(c) for c in entry.get("checks", ()))  # type: ignore[attr-defined]
-        layouts.append(PortLayout(str(entry["name"]), shape, offset, size, checks))
+        given = entry.get("bounds")  # type: ignore[attr-defined]
+        bounds = None if given is None else (float(given[0]), float(given[1]))  # type: ignore[index]
+        layouts.append(PortLayout(str(entry["name"]), shape, offset, size, checks, bounds))
         offset += size
     return layouts
 
@@ -193,13 +200,15 @@ class GeneratedFunction:
     last_batch_status: np.ndarray  # (K,) codes of the latest batch
 
     def __init__(self, lib: ctypes.CDLL, task: str, name: str, spec: Mapping[str, object],
-                 contract: Mapping[str, Any]):
+                 contract: Mapping[str, Any], pairs: tuple[int, ...] = ()):
         self.name = name
+        self._pairs = pairs  # the index in q of each continuous joint's (cos, sin) pair
         self.task = task
         self.spec = spec
         self.status_codes = {int(k): str(v) for k, v in contract["status_codes"].items()}
         self._symmetry_tolerance = float(contract["tolerances"]["symmetry_tolerance"])
         self._pivot_threshold = float(contract["tolerances"]["pivot_threshold"])
+        self._tolerances = {k: v for k, v in contract["tolerances"].items()}
         self.last_status = 0
         self.last_batch_status = np.zeros(0, dtype=np.intc)
         self.inputs = _layouts(spec["inputs"])  # type: ignore[arg-type]
@@ -337,24 +346,50 @@ class GeneratedFunction:
         self._raise_status(status)
 
     def _check_declared(self, inputs: dict[str, object]) -> None:
-        """InputError naming the first input that fails its declared checks (positive,
-        symmetric, spd, identity_plus_spd), in the C's order, with the reason."""
+        """InputError naming the first input that fails its declared checks (unit (cos, sin)
+        pairs in q, positive, nonnegative, range, symmetric, psd, spd, identity_plus_spd), in
+        the C's order, with the reason; else, if the function has ``condition`` outputs, an
+        InputError naming them (a precondition the kernel evaluates did not hold). Entries
+        below the contract's tiny_input are read as 0, as the C reads them."""
+        tiny = float(self._tolerances["tiny_input"])
+        values = {}
+        for port in self.inputs:
+            x = np.asarray(inputs[port.name], dtype=float)
+            values[port.name] = np.where(np.abs(x) < tiny, 0.0, x)
+        unit = float(self._tolerances["unit_norm_tolerance"])
+        if self._pairs and "q" in values:
+            q = values["q"].reshape(-1)
+            for i in self._pairs:
+                if not abs(q[i] ** 2 + q[i + 1] ** 2 - 1) <= unit:
+                    raise InputError(f"{self.task}.{self.name}: input 'q' holds the (cos, sin) "
+                                     f"pair q[{i}:{i + 2}] = {q[i:i + 2].tolist()} of a "
+                                     f"continuous joint, not of unit norm within {unit!r}")
         for port in self.inputs:
             where = f"{self.task}.{self.name}: input '{port.name}'"
-            if port.positive and not np.all(np.asarray(inputs[port.name], dtype=float) > 0):
-                raise InputError(f"{where} must be positive, got "
-                                 f"{np.asarray(inputs[port.name]).tolist()}")
-            if not (port.symmetric or port.spd or port.identity_plus_spd):
+            x = values[port.name]
+            if port.positive and not np.all(x > 0):
+                raise InputError(f"{where} must be positive, got {x.tolist()}")
+            if port.nonnegative and not np.all(x >= 0):
+                raise InputError(f"{where} must be nonnegative, got {x.tolist()}")
+            if port.bounds is not None and not np.all((x >= port.bounds[0])
+                                                      & (x <= port.bounds[1])):
+                raise InputError(f"{where} must be within [{port.bounds[0]!r}, "
+                                 f"{port.bounds[1]!r}], got {x.tolist()}")
+            if not (port.symmetric or port.spd or port.identity_plus_spd
+                    or "psd" in port.checks):
                 continue
-            A = np.asarray(inputs[port.name], dtype=float).reshape(port.shape)
+            A = x.reshape(port.shape)
             if A.ndim < 2:  # a 1 x 1 matrix: the manifest writes its shape as (1,)
                 A = A.reshape(1, 1)
             gap = np.abs(A - A.T)
-            asymmetric = bool(np.any(gap > self._symmetry_tolerance * (np.abs(A) + np.abs(A.T))))
+            asymmetric = bool(np.any(gap > self._symmetry_tolerance * np.abs(A).max()))
             if port.symmetric and asymmetric:
                 raise InputError(f"{where} must be symmetric (largest |A - A^T| = "
                                  f"{gap.max():.3g})")
-            for check, shift, rule in SPD_CHECKS:
+            psd_shift = float(self._tolerances["psd_tolerance"]) * float(
+                np.abs(np.diag(A)).max()) or 1.0
+            for check, shift, rule in SPD_CHECKS + (
+                    ("psd", psd_shift, "must be symmetric positive semi-definite"),):
                 if check not in port.checks:
                     continue
                 if asymmetric:
@@ -366,6 +401,11 @@ class GeneratedFunction:
                     raise InputError(f"{where} {rule} (LDL^T pivot {j} is {d:.3g}, its "
                                      f"diagonal entry {diag:.3g}: needs > 0 and >= "
                                      f"{self._pivot_threshold!r} of it)")
+        conditions = [p.name for p in self.outputs if "condition" in p.checks]
+        if conditions:
+            raise InputError(f"{self.task}.{self.name}: a precondition on the inputs does not "
+                             f"hold (the condition output {', '.join(conditions)} is not > 0; "
+                             f"see its doc in the header)")
 
     def _failed_pivot(self, A: np.ndarray, shift: float) -> tuple[int, float, float] | None:
         """(j, d_j, diagonal entry) of the first LDL^T pivot of shift I + A (lower triangle)
@@ -450,8 +490,10 @@ class GeneratedModule:
         self._lib = ctypes.CDLL(str(self.library_path))
         contract = self.manifest["contract"]
         cls = _function_class()
+        pairs = tuple(int(j["idx_q"]) for j in self.manifest["robot"]["joints"]
+                      if j["kind"] == "continuous")
         self.functions = {
-            fn: cls(self._lib, self.name, fn, spec, contract)
+            fn: cls(self._lib, self.name, fn, spec, contract, pairs)
             for fn, spec in self.manifest["functions"].items()
         }
 

@@ -1,0 +1,201 @@
+"""The contract checks added for issue 13's preconditions, on the generated C and the Python
+runtime: ``nonnegative``, ``range`` and ``psd`` inputs, ``condition`` (refusal), ``residual``
+(OFF_MODEL) and ``margin`` (MARGIN_NOT_REACHED) outputs on the test-only probe
+(tests/contract_probe.py, ``checks``); unit (cos, sin) pairs in q on a robot with continuous
+joints (jaco_plane); the symmetry test against the matrix's scale; tiny inputs read as 0."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from contract_probe import RESIDUAL_TOLERANCE
+from test_status import (
+    CODE,
+    MANIFESTS,
+    assert_refused,
+    c_batch,
+    function,
+    library,
+    probe,
+    unit_pairs,
+    valid_inputs,
+)
+
+from hybridgen.runtime import InputError
+from hybridgen.runtime.core.contract import DT_RANGE, PSD_TOLERANCE, TINY_INPUT
+
+
+def checks_inputs(**changes: object) -> dict[str, np.ndarray]:
+    values = {"lam": np.array([1.0, 0.0]), "dt": np.array([1e-3]),
+              "Phi": np.array([[2.0, 1.0], [1.0, 0.5]]),  # PSD, singular
+              "c": np.array([1.0]), "r": np.array([0.0]), "m": np.array([0.0])}
+    values.update({k: np.array(v, dtype=float) for k, v in changes.items()})
+    return values
+
+
+def expected(values: dict[str, np.ndarray]) -> np.ndarray:
+    return values["dt"][0] * values["Phi"] @ values["lam"] + np.r_[values["c"], values["r"]]
+
+
+def run(probe_module, values):
+    fn = probe_module["checks"]
+    _, lib = probe(probe_module)
+    status, out = c_batch("contract_probe", fn, [values], lib)
+    return fn, int(status[0]), out[0]
+
+
+def test_the_probe_declares_each_check(probe_module):
+    spec = probe_module.manifest["functions"]["checks"]
+    checks = {p["name"]: p["checks"] for p in spec["inputs"] + spec["outputs"]}
+    assert checks == {"lam": ["nonnegative"], "dt": ["range"], "Phi": ["psd"], "c": [],
+                      "r": [], "m": [], "y": [], "condition": ["condition"],
+                      "residual": ["residual"], "margin": ["margin"]}
+    dt = next(p for p in spec["inputs"] if p["name"] == "dt")
+    assert dt["bounds"] == list(DT_RANGE)
+    residual = next(p for p in spec["outputs"] if p["name"] == "residual")
+    assert residual["tolerance"] == RESIDUAL_TOLERANCE
+
+
+def test_accepted_at_the_edges_of_each_check(probe_module):
+    """lam = 0 (nonnegative), dt at both ends of its range, a singular PSD Phi, r at its
+    tolerance and m = 0 all pass with status OK and the law's outputs."""
+    for values in (checks_inputs(), checks_inputs(dt=[DT_RANGE[0]]),
+                   checks_inputs(dt=[DT_RANGE[1]], lam=[0.0, 0.0]),
+                   checks_inputs(Phi=np.zeros((2, 2))), checks_inputs(r=[RESIDUAL_TOLERANCE])):
+        fn, status, out = run(probe_module, values)
+        assert status == CODE["OK"], (values, status)
+        result = fn(**values)
+        assert fn.last_status == CODE["OK"]
+        assert np.allclose(result["y"], expected(values), rtol=1e-15, atol=0)
+
+
+REFUSED = {
+    "lam negative": ({"lam": [1.0, -1e-9]}, r"input 'lam' must be nonnegative"),
+    "dt zero": ({"dt": [0.0]}, r"input 'dt' must be within \[1e-06, 0.1\]"),
+    "dt 1000 s": ({"dt": [1000.0]}, r"input 'dt' must be within"),
+    "dt just below": ({"dt": [DT_RANGE[0] * (1 - 1e-12)]}, r"input 'dt' must be within"),
+    "Phi indefinite": ({"Phi": [[1.0, 0.0], [0.0, -1e-3]]},
+                       r"input 'Phi' must be symmetric positive semi-definite"),
+    "Phi negative": ({"Phi": -np.eye(2)}, r"input 'Phi' must be symmetric positive semi"),
+    "Phi asymmetric": ({"Phi": [[1.0, 0.1], [0.0, 1.0]]}, r"input 'Phi' must be symmetric "
+                                                          r"positive semi-definite \(not"),
+    "condition zero": ({"c": [0.0]}, r"condition output condition is not > 0"),
+    "condition negative": ({"c": [-5.0]}, r"condition output condition is not > 0"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_refused_with_every_output_zero_and_named(probe_module, case):
+    """Each violated input check, and a condition output <= 0: INVALID_INPUT, every output
+    zero (C), an InputError naming the input or the condition (Python, both call paths); a
+    refusal takes precedence over the degraded residual and margin."""
+    change, reason = REFUSED[case]
+    values = checks_inputs(**change, r=[10.0], m=[-1.0])
+    fn, status, out = run(probe_module, values)
+    assert status == CODE["INVALID_INPUT"]
+    assert not out.any()
+    for call in (fn, fn._call):
+        with pytest.raises(InputError, match=reason):
+            call(**values)
+        assert fn.last_status == CODE["INVALID_INPUT"]
+
+
+def test_psd_tolerance_is_relative_to_the_scale(probe_module):
+    """An eigenvalue of -1e-3 PSD_TOLERANCE times the scale is rounding (accepted); -1e3 times
+    it is not (refused), at scales 1 and 1e6."""
+    for scale in (1.0, 1e6):
+        Q = np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]])
+        for eig, ok in ((-1e-3 * PSD_TOLERANCE, True), (-1e3 * PSD_TOLERANCE, False)):
+            Phi = scale * (Q * np.array([1.0, eig])) @ Q.T
+            Phi = (Phi + Phi.T) / 2
+            _, status, _ = run(probe_module, checks_inputs(Phi=Phi))
+            assert (status == CODE["OK"]) == ok, (scale, eig, status)
+
+
+@pytest.mark.parametrize(("r", "m", "label"), [
+    (RESIDUAL_TOLERANCE * 1.01, 0.0, "OFF_MODEL"),
+    (0.0, -1e-12, "MARGIN_NOT_REACHED"),
+    (10.0, -1.0, "MARGIN_NOT_REACHED"),  # both: the largest code wins
+])
+def test_degraded_codes_keep_the_outputs(probe_module, r, m, label):
+    values = checks_inputs(r=[r], m=[m])
+    fn, status, out = run(probe_module, values)
+    assert status == CODE[label] > 0
+    result = fn(**values)
+    assert fn.last_status == CODE[label]
+    assert np.allclose(result["y"], expected(values), rtol=1e-15, atol=0)
+    assert result["residual"][0] == r and result["margin"][0] == m
+
+
+def test_tiny_inputs_are_read_as_zero(probe_module):
+    """Entries below TINY_INPUT (subnormals included) give exactly the outputs of zeros; a
+    tiny but nonzero negative lam is 0, hence nonnegative; the caller's input is untouched."""
+    for tiny in (1e-310, -1e-310, 0.5 * TINY_INPUT, -0.9 * TINY_INPUT):
+        values = checks_inputs(lam=[1.0, tiny], r=[tiny], Phi=[[2.0, tiny], [tiny, 0.5]])
+        zeros = checks_inputs(lam=[1.0, 0.0], r=[0.0], Phi=[[2.0, 0.0], [0.0, 0.5]])
+        fn, status, out = run(probe_module, values)
+        _, status0, out0 = run(probe_module, zeros)
+        assert status == status0 == CODE["OK"]
+        assert np.array_equal(out, out0)
+        kept = values["lam"].copy()
+        assert np.array_equal(fn(**values)["y"], fn(**zeros)["y"])
+        assert np.array_equal(values["lam"], kept)
+    # at the threshold itself the value is kept
+    values = checks_inputs(r=[TINY_INPUT])
+    assert probe_module["checks"](**values)["residual"][0] == TINY_INPUT
+
+
+def test_unit_pairs_in_q_are_required_on_a_robot_with_continuous_joints():
+    """jaco_plane (continuous joints, (cos, sin) pairs in q): a pair of norm 1.5 or 0 is
+    INVALID_INPUT with every output zero and tau_safe zero (no valid q), named in Python;
+    the pair off by half the tolerance passes."""
+    fn = function("jaco_plane", "dynamics")
+    base = valid_inputs(fn)[0]
+    pair = next(j["idx_q"] for j in MANIFESTS["jaco_plane"]["robot"]["joints"]
+                if j["kind"] == "continuous")
+    for factor in (1.5, 0.0, 1 + 1e-5):
+        bad = dict(base, q=base["q"].copy())
+        bad["q"][pair : pair + 2] *= factor
+        status, out = c_batch("jaco_plane", fn, [bad], library("jaco_plane"))
+        assert_refused(status, out, "INVALID_INPUT")
+        with pytest.raises(InputError, match=rf"input 'q' holds the \(cos, sin\) pair "
+                                             rf"q\[{pair}:{pair + 2}\]"):
+            fn(**bad)
+    ok = dict(base, q=base["q"].copy())
+    ok["q"][pair : pair + 2] *= np.sqrt(1 + 0.5e-6)  # |c^2 + s^2 - 1| = 0.5e-6
+    status, _ = c_batch("jaco_plane", fn, [ok], library("jaco_plane"))
+    assert status[0] == CODE["OK"]
+    torque = function("jaco_plane", "decoupled_control")
+    bad = dict(valid_inputs(torque)[0])
+    bad["q"] = bad["q"].copy()
+    bad["q"][pair : pair + 2] *= 2.0
+    with pytest.raises(InputError) as err:
+        torque(**bad)
+    assert torque.last_status == CODE["INVALID_INPUT"]
+    assert not err.value.kept["tau_safe"].any()  # no valid q: the safe torque is zero too
+    assert np.allclose(unit_pairs("jaco_plane", bad["q"])[pair : pair + 2],
+                       base["q"][pair : pair + 2] / np.linalg.norm(base["q"][pair : pair + 2]))
+
+
+def test_symmetry_is_judged_against_the_matrix_scale():
+    """R I R^T computed in floating point (asymmetric in the last bits) is accepted although
+    a relative test per entry pair refused it for a near-zero off-diagonal entry; an
+    asymmetric matrix with entries near the largest double is refused (no overflow)."""
+    fn = function("panda_rod", "force_loop")
+    assert "symmetric" in next(p for p in fn.inputs if p.name == "Lambda_0o").checks
+    base = valid_inputs(fn)[0]
+    rng = np.random.default_rng(3)
+    accepted = 0
+    for _ in range(50):
+        R, _ = np.linalg.qr(rng.standard_normal((6, 6)))
+        I = np.diag(rng.uniform(0.01, 2.0, 6))
+        L = R @ I @ R.T
+        gap = np.abs(L - L.T).max()
+        assert gap < 1e-14
+        status, _ = c_batch("panda_rod", fn, [dict(base, Lambda_0o=L)], library("panda_rod"))
+        accepted += status[0] >= 0
+    assert accepted == 50
+    huge = 1e300 * np.eye(6)
+    huge[0, 1], huge[1, 0] = 9e307, -9e307
+    status, _ = c_batch("panda_rod", fn, [dict(base, Lambda_0o=huge)], library("panda_rod"))
+    assert status[0] == CODE["INVALID_INPUT"]
