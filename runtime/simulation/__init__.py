@@ -6,13 +6,15 @@ y_dot): face-vertex contacts with a fixed or moving environment body (``ContactP
 ``Environment``, ``TranslatingEnvironment``; papers 000, 004), a contact wrench basis fixed in
 the tool or the world (``FrameContactPlant``; 000), a dynamic environment whose coordinates s
 give the frame's pose Gamma(s) (``CoupledPlant``, ``DynamicEnvironment``, ``Crank``,
-``SpringPlate``; 003), a constraint surface (``SurfacePlant``, ``Surface``; 001) or a grasped
+``SpringPlate``; 003), a frictionless compliant plane (``PlanePlant``, ``CompliantPlane``;
+002), a constraint surface (``SurfacePlant``, ``Surface``; 001) or a grasped
 object on a plane (``HandPlant``; 001 Sec. 5). ``simulate`` closes a sampled loop on any of
 them with ``rk4_step`` (RK4, torque held over the sample, q on the configuration manifold).
 Imports neither casadi, sympy nor ``hybridgen.derive``: the scenarios hand it numbers and
 callables.
 """
 
+from .compliant_plane import CompliantPlane, PlanePlant
 from .contact import (
     ContactDynamics,
     ContactPlant,
@@ -36,6 +38,7 @@ from .robot import RobotPlant
 from .surface import Surface, SurfaceDynamics, SurfacePlant
 
 __all__ = [
+    "CompliantPlane",
     "ContactDynamics",
     "ContactPlant",
     "Controller",
@@ -48,6 +51,7 @@ __all__ = [
     "Grasp",
     "HandDynamics",
     "HandPlant",
+    "PlanePlant",
     "RobotPlant",
     "SpringPlate",
     "State",
