@@ -16,7 +16,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PLOTS = {"panda_computed_torque.png", "ur5_computed_torque.png", "panda_rod_000.png",
          "panda_push_004.png", "cole_001.png", "hand_001.png", "crank_003.png",
-         "plate_003.png", "plane_003.png"}
+         "plate_003.png", "plane_003.png", "tracking_002.png", "regulation_002.png",
+         "adaptive_002.png", "gains_002.png", "contact_loss_002.png"}
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)
 W = 10.0  # k_p = 100 = w^2, k_v = 20 = 2 w for every demo
 NUMBER = r"([-+0-9.e]+)"
@@ -282,3 +283,30 @@ def test_003_a_wrench_sampled_at_the_tick_leaves_the_drift(demo):
         assert abs(ratio + K_F) <= K_F * drift * (1 + 1e-3) / lower + 5e-5
         lower = K_F * (lower - drift)
     assert after20 <= K_F / (1 - K_F) * drift * (1 + 1e-3) + 2 * 0.5**20
+
+
+# --- paper 002 (Siciliano): runtime/scenarios/parallel.py -------------------------------------
+
+
+def test_002_force_dominance_in_every_printed_run(demo):
+    """Tracking and regulation: the force error after 4 s is under 0.1 N and the position
+    along n is at (44) to |Delta f_n| / k (the force error is k times the normal position
+    error: the figures agree to the print's three digits); the gain-region runs all verdict
+    as predicted; every law brings the contact back after x_d is pulled off the plane."""
+    _, stdout = demo
+    lines = [ln for ln in stdout.splitlines() if ln.startswith("002 ")]
+    for ln in lines:
+        if ln.startswith(("002 tracking (", "002 regulation (", "002 normals (")):
+            k = float(re.search(r"k = ([0-9e.+]+) N/m", ln).group(1)) if "k = " in ln else 1e4
+            delta_f, normal = (float(x) for x in re.search(
+                r"\|Delta f_n\| " + NUMBER + r" N, \|n\^T \(x - x_e\)\| " + NUMBER,
+                ln).groups())
+            assert delta_f <= 0.1, ln
+            assert normal == pytest.approx(delta_f / k, rel=1e-2), ln
+        if ln.startswith("002 gain region ("):
+            predicted = "predicted stable" in ln
+            assert ("measured converged" in ln) == predicted, ln
+        if ln.startswith("002 contact loss ("):
+            (t_back,) = figures(ln, "002 contact loss", r"back at # s")
+            assert t_back < 6.0, ln
+    assert sum(ln.startswith("002 gain region (") for ln in lines) == 12

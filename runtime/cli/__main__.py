@@ -176,7 +176,16 @@ def _demo(args: argparse.Namespace) -> int:
     _contact_demos(root, Path(args.out))
     _surface_demos(root, Path(args.out))
     _environment_demos(root, Path(args.out))
+    _parallel_demos(Path(args.out))
     return 0
+
+
+def _parallel_demos(out: Path) -> None:
+    """Paper 002 (Siciliano): the six parallel force/position laws on the compliant plane
+    (the reference laws of runtime/scenarios/parallel_laws.py until the generated ones land)."""
+    from hybridgen.runtime.scenarios import parallel
+
+    parallel.demo(out)
 
 
 W_ALPHA = np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01])  # (15) with alpha = 0.1 m

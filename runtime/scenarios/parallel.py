@@ -416,7 +416,8 @@ def monotone(values: np.ndarray) -> float:
 # --- gain regions ----------------------------------------------------------------------------
 
 
-def id_boundary(k_F: np.ndarray, k: float, gains: dict[str, float] = ID_GAINS) -> np.ndarray:
+def id_boundary(k_F: float | np.ndarray, k: float, gains: dict[str, float] = ID_GAINS
+                ) -> np.ndarray:
     """Routh-Hurwitz of (27), m_d s^3 + k_D s^2 + (k_P + k_F k) s + k_I k (all gains > 0):
     stable iff k_I < k_D (k_P + k_F k) / (m_d k), necessary and sufficient."""
     return gains["k_D"] * (gains["k_P"] + np.asarray(k_F) * k) / (gains["m_d"] * k)
@@ -566,3 +567,194 @@ def contact_loss(r: Run) -> dict[str, float]:
             "gap": float(max(-r.penetration.min(), 0.0)),
             "t_back": t_back,
             "peak_force": float(r.force_n[after].max()) if after.any() else 0.0}
+
+
+# --- the demonstration (``make demo``) ---------------------------------------------------------
+
+
+def _region_panel(title: str, xlabel: str, ylabel: str, extent: tuple, boundary: tuple,
+                  stable: Callable[[np.ndarray, np.ndarray], np.ndarray],
+                  runs: list[RegionRun], xy: Callable[[dict[str, float]], tuple[float, float]],
+                  nominal: tuple[float, float], boundary_label: str) -> dict[str, Any]:
+    return {"title": title, "xlabel": xlabel, "ylabel": ylabel, "extent": extent,
+            "boundary": boundary, "stable": stable, "nominal": nominal,
+            "boundary_label": boundary_label,
+            "runs": [(*xy(rr.gains), rr.measured_stable) for rr in runs]}
+
+
+def gain_regions(a: Arm, plane: CompliantPlane) -> tuple[list[dict[str, Any]], list[RegionRun]]:
+    """The six slices (k = plane's, bilateral plane) with runs at 0.8 and 1.25 times the
+    boundary (passivity: lambda_1 = +-2)."""
+    k = plane.stiffness
+    runs: list[RegionRun] = []
+    panels = []
+
+    def pair(law: str, name: str, boundary: float) -> list[RegionRun]:
+        out = [region_run(law, a, plane, {name: f * boundary}, f < 1) for f in (0.8, 1.25)]
+        runs.extend(out)
+        return out
+
+    k_F = np.linspace(0.0, 0.2, 50)
+    b = float(id_boundary(ID_GAINS["k_F"], k))
+    panels.append(_region_panel(
+        f"inverse dynamics, (27) Routh-Hurwitz (k = {k:g} N/m)", "k_F [-]", "k_I [1/s]",
+        ((0.0, 0.2), (0.0, 12.0)), (k_F, id_boundary(k_F, k)),
+        lambda X, Y: Y < id_boundary(X, k), pair("inverse_dynamics", "k_I", b),
+        lambda g: (ID_GAINS["k_F"], g["k_I"]), (ID_GAINS["k_F"], ID_GAINS["k_I"]),
+        "k_I = k_D (k_P + k_F k) / (m_d k)"))
+    for law in ("passivity", "passivity_adaptive"):
+        out = [region_run(law, a, plane, {"lambda_1": s}, s > 0) for s in (2.0, -2.0)]
+        runs.extend(out)
+        panels.append(_region_panel(
+            f"{TITLES[law]}: (38) Hurwitz iff λ1, λ2 > 0", "λ1 [1/s]", "λ2 [m/(N s²)]",
+            ((-5.0, 15.0), (-0.005, 0.02)), (np.array([15.0, 0.0, 0.0]),
+                                             np.array([0.0, 0.0, 0.02])),
+            lambda X, Y: (X > 0) & (Y > 0), out,
+            lambda g: (g["lambda_1"], PASSIVITY_GAINS["lambda_2"]),
+            (PASSIVITY_GAINS["lambda_1"], PASSIVITY_GAINS["lambda_2"]), "λ1 = 0, λ2 = 0"))
+    for law, matrix, gains in (("pid", pid_matrix(a, plane), PID_GAINS),
+                               ("pid_adaptive_gravity", pid_adaptive_matrix(a, plane),
+                                PID_GAINS),
+                               ("output_feedback", of_matrix(a, plane), OF_GAINS)):
+        k_D = np.linspace(10.0, 300.0, 30)
+        curve = np.array([boundary_k_I(matrix, {**gains, "k_D": kd}) for kd in k_D])
+        b = boundary_k_I(matrix, gains)
+        top = 1.5 * float(curve.max())
+
+        def inside(X: np.ndarray, Y: np.ndarray, kd: np.ndarray = k_D,
+                   c: np.ndarray = curve) -> np.ndarray:
+            return np.asarray(Y < np.interp(X, kd, c))
+
+        def at(g: dict[str, float], k_D0: float = gains["k_D"]) -> tuple[float, float]:
+            return k_D0, g["k_I"]
+
+        panels.append(_region_panel(
+            f"{TITLES[law]}: eigenvalues at (44)", "k_D [N s/m]", "k_I [1/s]",
+            ((10.0, 300.0), (0.0, top)), (k_D, curve), inside, pair(law, "k_I", b), at,
+            (gains["k_D"], gains["k_I"]), "k_I where Re λ_max = 0"))
+    return panels, runs
+
+
+def demo(out: Any) -> dict[str, float]:
+    """Every scenario of the module docstring on the UR5 (and the Panda for tracking and
+    regulation), the plots in ``out`` and one printed line per claim; returns the figures."""
+    from pathlib import Path
+
+    from . import plots
+
+    out = Path(out)
+    fig: dict[str, float] = {}
+    ur5, panda = arm("ur5"), arm("panda")
+
+    tracking = {}
+    for law in ("inverse_dynamics", "passivity"):
+        for k in STIFFNESSES:
+            plane = plane_at(ur5, TILTED, k)
+            r = scenario(law, ur5, plane, circle(plane), 4.0)
+            f = figures(r)
+            tracking[f"UR5 {TITLES[law]}, k = {k:g}"] = r
+            print(f"002 tracking ({law}, UR5, k = {k:g} N/m): |Delta f_n| {f['delta_f']:.2e} N, "
+                  f"|n^T (x - x_e)| {f['normal_error']:.2e} m, in-plane {f['tangent_error']:.2e}"
+                  f" m over the last 0.5 s of 4 s; Delta f_n within 0.1 N after "
+                  f"{f['t_force']:.2f} s")
+            fig[f"tracking_{law}_{k:g}_delta_f"] = f["delta_f"]
+        plane = plane_at(panda, TILTED, 1e4)
+        r = scenario(law, panda, plane, circle(plane), 4.0)
+        f = figures(r)
+        tracking[f"Panda {TITLES[law]}, k = 1e4"] = r
+        print(f"002 tracking ({law}, Panda, k = 1e4 N/m): |Delta f_n| {f['delta_f']:.2e} N, "
+              f"|n^T (x - x_e)| {f['normal_error']:.2e} m, in-plane {f['tangent_error']:.2e} m")
+    print(f"002 tracking -> {plots.plot_tracking_002(tracking, out / 'tracking_002.png')}")
+
+    regulation, lyap = {}, {}
+    for k in STIFFNESSES:
+        plane = plane_at(ur5, TILTED, k)
+        x_d = set_point(plane)
+        r = scenario("pid", ur5, plane, laws.constant(x_d), 4.0)
+        regulation[f"PID (48), k = {k:g} N/m"] = r
+        f = figures(r)
+        B = _task_inertia(ur5, equilibrium_configuration(ur5, plane))
+        lo, hi = rho_interval(B, k, PID_GAINS)
+        rho = float(np.sqrt(lo * hi))
+        V = lyapunov(r, ur5, x_d, PID_GAINS, rho)
+        W = lyapunov(r, ur5, x_d, PID_GAINS, rho, 0.1)
+        lyap[f"V (59), k = {k:g}, ρ = {rho:.2f}"] = (r.t, V)
+        lyap[f"W (61), k = {k:g}, δ = ρ, γ = 0.1"] = (r.t, W)
+        print(f"002 regulation (pid, UR5, k = {k:g} N/m): |Delta f_n| {f['delta_f']:.2e} N, "
+              f"|n^T (x - x_e)| {f['normal_error']:.2e} m, in-plane {f['tangent_error']:.2e} "
+              f"m after 4 s; Delta f_n within 0.1 N after {f['t_force']:.2f} s; rho in "
+              f"({lo:.2f}, {hi:.2f}); V {V[-1] / V[0]:.1e} of its start (max rise "
+              f"{monotone(V):.1e}), W {W[-1] / W[0]:.1e} (max rise {monotone(W):.1e})")
+        fig[f"pid_{k:g}_delta_f"] = f["delta_f"]
+    plane = plane_at(ur5, TILTED, 1e4)
+    x_d = set_point(plane)
+    r = scenario("output_feedback", ur5, plane, laws.constant(x_d), 4.0)
+    regulation["output feedback (69), k = 1e4"] = r
+    Vp = lyapunov_of(r, ur5, x_d, OF_GAINS)
+    lyap["V′ (80), k = 1e4"] = (r.t, Vp)
+    f = figures(r)
+    print(f"002 regulation (output_feedback, UR5, k = 1e4 N/m): |Delta f_n| {f['delta_f']:.2e} "
+          f"N, |n^T (x - x_e)| {f['normal_error']:.2e} m after 4 s; V' {Vp[-1] / Vp[0]:.1e} of "
+          f"its start (max rise {monotone(Vp):.1e})")
+    r = scenario("pid", panda, plane_at(panda, TILTED, 1e4),
+                 laws.constant(set_point(plane_at(panda, TILTED, 1e4))), 4.0)
+    f = figures(r)
+    print(f"002 regulation (pid, Panda, k = 1e4 N/m): |Delta f_n| {f['delta_f']:.2e} N, "
+          f"|n^T (x - x_e)| {f['normal_error']:.2e} m, in-plane {f['tangent_error']:.2e} m")
+    normals = {}
+    for name, n in NORMALS.items():
+        plane = plane_at(ur5, n, 1e4)
+        normals[name] = r = scenario("pid", ur5, plane, laws.constant(set_point(plane)), 4.0)
+        f = figures(r)
+        print(f"002 normals (pid, n {name}): |Delta f_n| {f['delta_f']:.2e} N, |n^T (x - x_e)| "
+              f"{f['normal_error']:.2e} m after 4 s")
+    print(f"002 regulation -> "
+          f"{plots.plot_regulation_002(regulation, normals, lyap, out / 'regulation_002.png')}")
+
+    loaded = arm("ur5", payload=True)
+    plane = plane_at(loaded, TILTED, 1e4)
+    x_d = set_point(plane)
+    x44, x64 = equilibrium(plane, x_d), imperfect_gravity_equilibrium(loaded, plane, x_d)
+    pid = scenario("pid", loaded, plane, laws.constant(x_d), 5.0)
+    adaptive = scenario("pid_adaptive_gravity", loaded, plane, laws.constant(x_d), 5.0)
+    plain = scenario("passivity", loaded, plane, circle(plane), 4.0)
+    adaptive_p = scenario("passivity_adaptive", loaded, plane, circle(plane), 4.0)
+    mass = loaded.plant_robot.model.inertias[laws.Kinematics(loaded.robot.model,
+                                                             loaded.frame).body].mass
+    print(f"002 payload (pid): |x - (64)| {np.linalg.norm(pid.x[-1] - x64):.1e} m, |(64) - (44)| "
+          f"{np.linalg.norm(x64 - x44):.2e} m (normal part {abs((x64 - x44) @ plane.n):.0e}); "
+          f"|Delta f_n| {figures(pid)['delta_f']:.1e} N after 5 s")
+    print(f"002 payload (pid_adaptive_gravity): |x - (44)| "
+          f"{np.linalg.norm(adaptive.x[-1] - x44):.1e} m; mass estimate {adaptive.z[-1, 3]:.4f} "
+          f"kg (true {mass:.4f}, model {adaptive.z[0, 3]:.4f})")
+    print(f"002 payload (passivity): in-plane error {figures(plain)['tangent_error']:.2e} m "
+          f"without adaptation, {figures(adaptive_p)['tangent_error']:.2e} m with (41); "
+          f"|Delta f_n| {figures(plain)['delta_f']:.2f} N, {figures(adaptive_p)['delta_f']:.2f} N;"
+          f" mass estimate {adaptive_p.z[-1, 3]:.4f} kg")
+    print("002 payload -> " + str(plots.plot_adaptive_002(
+        pid, adaptive, x64, x44, plain, adaptive_p, mass, out / "adaptive_002.png")))
+
+    panels, region_runs = gain_regions(ur5, plane_at(ur5, TILTED, 1e4, bilateral=True))
+    for rr in region_runs:
+        gains = ", ".join(f"{name} = {value:.4g}" for name, value in rr.gains.items())
+        print(f"002 gain region ({rr.law}, {gains}): predicted "
+              f"{'stable' if rr.predicted_stable else 'unstable'}, measured "
+              f"{'converged' if rr.measured_stable else 'diverged'} (growth {rr.growth:.2e}"
+              + (f", stopped at {rr.diverged_at:.3f} s)" if rr.diverged_at is not None else ")"))
+    fig["region_agreement"] = float(all(rr.predicted_stable == rr.measured_stable
+                                        for rr in region_runs))
+    print(f"002 gain regions -> {plots.plot_gain_regions_002(panels, out / 'gains_002.png')}")
+
+    plane = plane_at(ur5, TILTED, 1e4)
+    off = set_point(plane, behind=-0.05)
+    losses = {}
+    for law in LAWS:
+        r = scenario(law, ur5, plane, laws.constant(off), 6.0)
+        losses[TITLES[law]] = r
+        c, f = contact_loss(r), figures(r)
+        print(f"002 contact loss ({law}): off the plane {c['time_off']:.2f} s, largest gap "
+              f"{1e3 * c['gap']:.1f} mm, back at {c['t_back']:.2f} s, peak force after "
+              f"{c['peak_force']:.1f} N; |Delta f_n| {f['delta_f']:.1e} N at 6 s")
+    print(f"002 contact loss -> "
+          f"{plots.plot_contact_loss_002(losses, out / 'contact_loss_002.png')}")
+    return fig

@@ -342,3 +342,175 @@ def plot_plane_003(late: Any, same: Any, equality: np.ndarray, path: str | Path)
     ax.set_title(f"{_PAPER_003} force_control vs 000 decoupled_control, same states",
                  fontsize=10)
     return save_figure(fig, path)
+
+
+_PAPER_002 = "paper 002 (Siciliano)"
+
+
+def _normal_position(r: Any) -> np.ndarray:
+    """n^T (x - x0) (mm): the tool's depth into the plane."""
+    return 1e3 * r.penetration
+
+
+def plot_tracking_002(runs: dict[str, Any], path: str | Path) -> Path:
+    """Sec. 4: the force along n, the depth against (44), the in-plane error and the path in
+    the plane's axes (t1, t2) for each run (``parallel.Run``, keyed by its label)."""
+    from .parallel import F_D, in_plane_axes
+
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    for label, r in runs.items():
+        axes[0, 0].plot(r.t, r.force_n, lw=1.2, label=label)
+        axes[0, 1].semilogy(r.t, np.abs(r.normal_error()) + 1e-12, lw=1.2, label=label)
+        axes[1, 0].semilogy(r.t, r.tangent_error() + 1e-12, lw=1.2, label=label)
+    axes[0, 0].axhline(F_D, color="k", ls="--", lw=1, label="f_d = 10 N")
+    axes[0, 0].set_ylabel("force on the plane along n, nᵀf [N]")
+    axes[0, 0].set_title(f"{_PAPER_002}: force regulated while tracking (Sec. 4)", fontsize=10)
+    axes[0, 1].set_ylabel("|nᵀ(x − x_e)|, x_e of (44) [m]")
+    axes[0, 1].set_title(f"{_PAPER_002}: position along n settles at (44), not at x_d",
+                         fontsize=10)
+    axes[1, 0].set_ylabel("in-plane error |(I − nnᵀ)(x_d − x)| [m]")
+    axes[1, 0].set_title(f"{_PAPER_002}: tracking the circle in the plane", fontsize=10)
+    for ax in (axes[0, 0], axes[0, 1], axes[1, 0]):
+        ax.set_xlabel("t [s]")
+        ax.legend(fontsize=7, loc="best")
+    ax = axes[1, 1]
+    first = next(iter(runs.values()))
+    t1, t2 = in_plane_axes(first.plane.n)
+    d = first.x_d - first.plane.x0
+    ax.plot(1e3 * d @ t1, 1e3 * d @ t2, "k--", lw=1.5, label="x_d (3 cm circle, 2 s)")
+    for label, r in runs.items():
+        p = r.x - r.plane.x0
+        ax.plot(1e3 * p @ t1, 1e3 * p @ t2, lw=1, label=label)
+    ax.set_xlabel("t1 component of x − x0 [mm]")
+    ax.set_ylabel("t2 component of x − x0 [mm]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(f"{_PAPER_002}: path in the plane (t1, t2 of (15))", fontsize=10)
+    ax.legend(fontsize=7, loc="center")
+    return save_figure(fig, path)
+
+
+def plot_regulation_002(runs: dict[str, Any], normals: dict[str, Any],
+                        lyapunov: dict[str, tuple[np.ndarray, np.ndarray]],
+                        path: str | Path) -> Path:
+    """Sec. 5: |Δf_n| and the depth against (44) per stiffness, the same gains on several
+    normals, and V, W, V′ along the runs (each over its start value)."""
+    from .parallel import F_D
+
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    for label, r in runs.items():
+        axes[0, 0].semilogy(r.t, np.abs(r.delta_f_n) + 1e-12, lw=1.2, label=label)
+        line, = axes[0, 1].plot(r.t, _normal_position(r), lw=1.2, label=label)
+        axes[0, 1].axhline(1e3 * F_D / r.plane.stiffness, color=line.get_color(), ls=":",
+                           lw=1)
+    axes[0, 0].set_ylabel("|Δf_n| = |f_d − nᵀf| [N]")
+    axes[0, 0].set_title(f"{_PAPER_002}: force error, PID (48) to a point 2 cm behind the "
+                         "plane", fontsize=10)
+    axes[0, 1].set_ylabel("depth nᵀ(x − x0) [mm] (dotted: (44), k⁻¹ f_d)")
+    axes[0, 1].set_ylim(-0.5, 25)
+    axes[0, 1].set_title(f"{_PAPER_002}: force dominance, x_d is 20 mm deep", fontsize=10)
+    for label, r in normals.items():
+        axes[1, 0].semilogy(r.t, np.abs(r.delta_f_n) + 1e-12, lw=1.2, label=f"n: {label}")
+    axes[1, 0].set_ylabel("|Δf_n| [N]")
+    axes[1, 0].set_title(f"{_PAPER_002}: the same gains for several normals n (k = 1e4 N/m)",
+                         fontsize=10)
+    for label, (t, values) in lyapunov.items():
+        axes[1, 1].semilogy(t, values / values[0], lw=1.2, label=label)
+    axes[1, 1].set_ylabel("Lyapunov function / its value at t = 0")
+    axes[1, 1].set_title(f"{_PAPER_002}: V (58), W (60), V′ (79) along the runs", fontsize=10)
+    for ax in axes.flat:
+        ax.set_xlabel("t [s]")
+        ax.legend(fontsize=7, loc="best")
+    return save_figure(fig, path)
+
+
+def plot_gain_regions_002(panels: list[dict[str, Any]], path: str | Path) -> Path:
+    """One slice per scheme: the derived stable region (shaded) with its boundary, the
+    module's gains (star) and the simulated runs (green circle: converged, red cross:
+    diverged). A panel: title, xlabel, ylabel, boundary (x, y), stable (x, y -> bool mask
+    over a grid), extent, runs [(x, y, stable)], nominal (x, y)."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(15, 9))
+    for ax, panel in zip(axes.flat, panels, strict=True):
+        (x0, x1), (y0, y1) = panel["extent"]
+        X, Y = np.meshgrid(np.linspace(x0, x1, 200), np.linspace(y0, y1, 200))
+        ax.contourf(X, Y, panel["stable"](X, Y).astype(float), levels=[0.5, 1.5],
+                    colors=["#cfe8cf"])
+        bx, by = panel["boundary"]
+        ax.plot(bx, by, "k-", lw=1.5, label=panel.get("boundary_label", "stability boundary"))
+        for i, (x, y, stable) in enumerate(panel["runs"]):
+            ax.plot(x, y, "o" if stable else "x", color="tab:green" if stable else "tab:red",
+                    ms=9, mew=2, label=("simulated: converged" if stable else
+                                        "simulated: diverged") if i < 2 else None)
+        ax.plot(*panel["nominal"], "*", color="tab:blue", ms=12, label="scenario gains")
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_xlabel(panel["xlabel"])
+        ax.set_ylabel(panel["ylabel"])
+        ax.set_title(f"{_PAPER_002}:\n{panel['title']}", fontsize=9)
+        ax.legend(fontsize=7, loc="upper left")
+    return save_figure(fig, path)
+
+
+def plot_adaptive_002(pid: Any, adaptive: Any, x64: np.ndarray, x44: np.ndarray,
+                      passivity: Any, passivity_adaptive: Any, mass: float,
+                      path: str | Path) -> Path:
+    """The unknown 0.5 kg payload: PID reaching (64) and the adaptive gravity law (66)
+    reaching (44), the tracking error with and without (41), and the mass estimates."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(13, 9))
+    ax = axes[0, 0]
+    ax.semilogy(pid.t, np.linalg.norm(pid.x - x64, axis=1), lw=1.2,
+                label="PID (48): |x − x̂_e|, x̂_e of (64)")
+    ax.semilogy(pid.t, np.linalg.norm(pid.x - x44, axis=1), lw=1.2,
+                label="PID (48): |x − x_e|, x_e of (44)")
+    ax.semilogy(adaptive.t, np.linalg.norm(adaptive.x - x44, axis=1), lw=1.2,
+                label="adaptive gravity (66): |x − x_e| (44)")
+    ax.set_ylabel("distance to the equilibrium [m]")
+    ax.set_title(f"{_PAPER_002}: imperfect gravity (62)-(65) and adaptation (66)", fontsize=10)
+    ax = axes[0, 1]
+    ax.plot(adaptive.t, adaptive.z[:, 3], lw=1.2, label="θ̂_m of (66) (PID)")
+    ax.plot(passivity_adaptive.t, passivity_adaptive.z[:, 3], lw=1.2,
+            label="π̂_m of (41) (passivity, circle)")
+    ax.axhline(mass, color="k", ls="--", lw=1, label=f"true mass of the tool body {mass:.3f} kg")
+    ax.set_ylabel("mass estimate of the tool body [kg]")
+    ax.set_title(f"{_PAPER_002}: mass estimates with 0.5 kg unknown", fontsize=10)
+    ax = axes[1, 0]
+    ax.semilogy(passivity.t, passivity.tangent_error() + 1e-12, lw=1.2,
+                label="passivity (28), model without the payload")
+    ax.semilogy(passivity_adaptive.t, passivity_adaptive.tangent_error() + 1e-12, lw=1.2,
+                label="passivity + adaptive law (41)")
+    ax.set_ylabel("in-plane error |(I − nnᵀ)(x_d − x)| [m]")
+    ax.set_title(f"{_PAPER_002}: circle tracking with the unknown payload", fontsize=10)
+    ax = axes[1, 1]
+    for label, r in (("passivity (28)", passivity), ("passivity + (41)", passivity_adaptive),
+                     ("PID (48)", pid), ("adaptive gravity (66)", adaptive)):
+        ax.semilogy(r.t, np.abs(r.delta_f_n) + 1e-12, lw=1.2, label=label)
+    ax.set_ylabel("|Δf_n| [N]")
+    ax.set_title(f"{_PAPER_002}: force error with the unknown payload", fontsize=10)
+    for ax in axes.flat:
+        ax.set_xlabel("t [s]")
+        ax.legend(fontsize=7, loc="best")
+    return save_figure(fig, path)
+
+
+def plot_contact_loss_002(runs: dict[str, Any], path: str | Path) -> Path:
+    """x_d 5 cm in front of the plane: depth and force per law."""
+    from .parallel import F_D
+
+    plt = pyplot()
+    fig, (ax_p, ax_f) = plt.subplots(2, 1, figsize=(11, 8), sharex=True)
+    for label, r in runs.items():
+        ax_p.plot(r.t, _normal_position(r), lw=1.2, label=label)
+        ax_f.plot(r.t, r.force_n, lw=1.2, label=label)
+    ax_p.axhline(0.0, color="k", lw=0.8)
+    ax_p.set_ylabel("depth nᵀ(x − x0) [mm] (< 0: contact lost)")
+    ax_p.set_title(f"{_PAPER_002}: x_d 50 mm in front of the plane (k = 1e4 N/m)", fontsize=10)
+    ax_f.axhline(F_D, color="k", ls="--", lw=1, label="f_d = 10 N")
+    ax_f.set_ylabel("force on the plane along n [N]")
+    ax_f.set_xlabel("t [s]")
+    ax_f.set_title(f"{_PAPER_002}: the integral of Δf brings the contact back", fontsize=10)
+    ax_p.legend(fontsize=8, loc="lower right")
+    ax_f.legend(fontsize=8, loc="upper right")
+    return save_figure(fig, path)
