@@ -3,7 +3,8 @@
     python -m hybridgen codegen TASK.toml [TASK.toml ...] [--out DIR]
     python -m hybridgen codegen --urdf PATH --frame FRAME [--lock J1,J2] --name NAME [--out DIR]
 
-Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``).
+Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``), and DIR gets the
+CMake package of its task folders, ``DIR/CMakeLists.txt`` (``hybridgen.derive.package``).
 
     python -m hybridgen demo [--out DIR]
 
@@ -107,6 +108,7 @@ def _list_functions() -> int:
 
 def _codegen(args: argparse.Namespace) -> int:
     from hybridgen.derive.codegen import generate
+    from hybridgen.derive.package import write_cmake_package
     from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, task_from_urdf
 
@@ -148,6 +150,12 @@ def _codegen(args: argparse.Namespace) -> int:
             return 2
         print(f"{task.name}: {', '.join(task.functions)} -> {folder} "
               f"({time.perf_counter() - start:.1f} s)")
+    try:
+        write_cmake_package(Path(args.out))
+    except OSError as exc:
+        print(f"hybridgen codegen: error: --out {args.out}: cannot write the CMake package "
+              f"({exc.strerror or exc})", file=sys.stderr)
+        return 2
     return 0
 
 
