@@ -1,0 +1,578 @@
+"""Paper 002 (Siciliano), Sec. 5, on the generated C: the regulators (48), (48) + (66) and
+(69) with (68), (70), (83) against an independent numpy implementation on Pinocchio's x, J_A,
+g(q), M and joint-torque regressor; the gravity regressor (13) against Pinocchio with random
+parameters; the filter initialisation that makes (71) hold (and the printed one that does not);
+the margin of (80); the refusals; and closed loops at 1 kHz on a Pinocchio aba plant pressing a
+unilateral elastic plane f = k n nᵀ (x − x_0), which reach the equilibrium (44), (47) (and (64)
+with a gravity error, removed by the adaptive law). Parametrised by task name only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as cs
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from hybridgen.derive.robot import SymbolicRobot, effort_limits, joint_damping
+from hybridgen.derive.schemes.parallel_regulation import DT_MAX, gravity_regressor
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import InputError, StatusError, load
+
+from conftest import record_error
+from reference import rel_err
+
+ROOT = Path(__file__).resolve().parents[1]
+
+Q_REF = {"ur5_regulation": np.array([0.3, -1.6, 1.6]),
+         "panda_regulation": np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])}
+TASKS = list(Q_REF)
+STATES = 20
+GAINS = dict(k_P=2000.0, k_D=200.0, k_F=1.0, k_I=10.0)
+FILTER = dict(alpha=200.0, beta=200.0)
+D_N = 5.0
+DT = 1e-3
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
+
+
+@pytest.fixture(scope="module")
+def modules():
+    return {name: load(ROOT / "generated" / name) for name in TASKS}
+
+
+# --- the independent reference ----------------------------------------------------------------
+
+
+@dataclass
+class Terms:
+    """Pinocchio's x (3), J_A (3 x nv), g (nv), M (nv x nv), G (nv x 4 nb) at q."""
+
+    x: np.ndarray
+    J: np.ndarray
+    g: np.ndarray
+    M: np.ndarray
+    G: np.ndarray
+
+    @property
+    def redundant(self) -> bool:
+        return self.J.shape[1] > 3
+
+    def jbar_t(self, Y: np.ndarray) -> np.ndarray:
+        """J̄ᵀ Y: J⁻ᵀ Y (square), (J M⁻¹ Jᵀ)⁻¹ J M⁻¹ Y (redundant)."""
+        if not self.redundant:
+            return np.linalg.solve(self.J.T, Y)
+        JMi = self.J @ np.linalg.inv(self.M)
+        return np.linalg.solve(JMi @ self.J.T, JMi @ Y)
+
+    def null_damping(self, d_N: float, w: np.ndarray) -> np.ndarray:
+        Mi = np.linalg.inv(self.M)
+        Jbar = Mi @ self.J.T @ np.linalg.inv(self.J @ Mi @ self.J.T)
+        N = np.eye(len(w)) - Jbar @ self.J
+        return -d_N * N.T @ N @ w
+
+
+def terms(model: pin.Model, frame: int, q: np.ndarray) -> Terms:
+    data = model.createData()
+    pin.forwardKinematics(model, data, q)
+    pin.updateFramePlacements(model, data)
+    J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+    zero = np.zeros(model.nv)
+    Y = pin.computeJointTorqueRegressor(model, data, q, zero, zero)
+    G = np.hstack([Y[:, 10 * i: 10 * i + 4] for i in range(model.nv)])
+    return Terms(data.oMf[frame].translation.copy(), J.copy(),
+                 pin.computeGeneralizedGravity(model, data, q).copy(),
+                 pin.crba(model, data, q).copy(), G)
+
+
+def theta_of(model: pin.Model) -> np.ndarray:
+    """θ (13): m, m c per body, in joint order."""
+    return np.concatenate([model.inertias[j].toDynamicParameters()[:4]
+                           for j in range(1, model.njoints)])
+
+
+def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = None) -> dict:
+    """The paper's law in numpy: (48), (48) + (66), or (69) with (68), (70), (83)."""
+    kP, kD, kF, kI = (inp[k].item() for k in ("k_P", "k_D", "k_F", "k_I"))
+    z, dt = inp["z"], inp["dt"].item()
+    delta_f = inp["f_d"] + inp["f_meas"]  # f = -f_meas
+    iota = z[:3]
+    out: dict[str, np.ndarray] = {"delta_f": delta_f, "x": t.x}
+    if kind == "parallel_output_feedback":
+        alpha, beta = inp["alpha"].item(), inp["beta"].item()
+        chi, phi = z[3:6], z[6:9]
+        vel = beta * (t.x - chi)
+        k_phi = kD * kI / kP
+        g_hat_q = t.g
+        a = np.exp(-alpha * dt)
+        z_next = [iota + dt * delta_f, t.x + a * (chi - t.x),
+                  a * phi + beta / alpha * (1 - a) * delta_f]
+        w = None
+        if t.redundant:
+            w = beta * (inp["q"] - z[9:])
+            z_next.append(inp["q"] + a * (z[9:] - inp["q"]))
+        extra = -k_phi * phi
+        out.update(v=vel, k_phi=np.array([k_phi]),
+                   margin=np.array([min(1 - dt / DT_MAX, beta * kD / kP - 1,
+                                        alpha * kP * (1 + kF) / (beta * kD * kI) - 1)]))
+    else:
+        vel = t.J @ inp["q_dot"]
+        w = inp["q_dot"] if t.redundant else None
+        extra = 0.0
+        out["margin"] = np.array([1 - dt / DT_MAX])
+        if kind == "parallel_pid":
+            assert g_hat_q is not None
+            z_next = [iota + dt * delta_f]
+        else:
+            theta = z[3:]
+            g_hat_q = t.G @ theta
+            s = vel - inp["delta"].item() * (inp["x_d"] - t.x + kI / kP * iota)
+            theta_dot = -t.jbar_t(t.G).T @ s / inp["nu"].item()
+            z_next = [iota + dt * delta_f, theta + dt * theta_dot]
+    u_free = (kP * (inp["x_d"] - t.x) - kD * vel + inp["f_d"] + kF * delta_f + kI * iota
+              + extra)
+    tau = t.J.T @ u_free + g_hat_q
+    if w is not None:
+        tau = tau + t.null_damping(inp["d_N"].item(), w)
+    out.update(tau=tau, u=u_free + t.jbar_t(g_hat_q), z_next=np.concatenate(z_next))
+    return out
+
+
+def random_inputs(kind: str, task, rng: np.random.Generator, q: np.ndarray) -> dict:
+    nv = task.robot.nv
+    r = 4 * nv
+    inp = dict(q=q, q_dot=rng.standard_normal(nv), x_d=rng.uniform(-1, 1, 3),
+               f_d=10 * rng.standard_normal(3), f_meas=10 * rng.standard_normal(3),
+               dt=one(rng.uniform(1e-4, DT_MAX)), k_P=one(rng.uniform(500, 3000)),
+               k_D=one(rng.uniform(50, 300)), k_F=one(rng.uniform(0.1, 2)),
+               k_I=one(rng.uniform(1, 30)))
+    if nv > 3:
+        inp["d_N"] = one(rng.uniform(1, 10))
+    if kind == "parallel_pid":
+        inp["z"] = rng.standard_normal(3)
+        inp["theta_hat"] = theta_of(task.robot.model) * rng.uniform(0.5, 1.5, r)
+    elif kind == "parallel_pid_adaptive_gravity":
+        inp["z"] = np.concatenate([rng.standard_normal(3),
+                                   theta_of(task.robot.model) * rng.uniform(0.5, 1.5, r)])
+        inp.update(nu=one(rng.uniform(0.01, 1)), delta=one(rng.uniform(0.5, 10)))
+    else:
+        inp["z"] = np.concatenate([rng.standard_normal(3), rng.uniform(-1, 1, 3),
+                                   10 * rng.standard_normal(3)]
+                                  + ([q + 0.01 * rng.standard_normal(nv)] if nv > 3 else []))
+        inp.update(alpha=one(rng.uniform(10, 500)), beta=one(rng.uniform(10, 500)))
+    return inp
+
+
+def random_q(task, rng: np.random.Generator, name: str) -> np.ndarray:
+    return Q_REF[name] + rng.uniform(-0.5, 0.5, task.robot.nv)
+
+
+# --- the laws against the reference -----------------------------------------------------------
+
+LAWS = ("parallel_pid", "parallel_pid_adaptive_gravity", "parallel_output_feedback")
+
+
+@pytest.mark.parametrize("kind", LAWS)
+@pytest.mark.parametrize("name", TASKS)
+def test_law_matches_numpy_on_pinocchio(name, kind, tasks, modules):
+    """τ, z_next, u, x, Δf (and v, k_φ, margin) of each law equal the numpy implementation of
+    the paper's law on Pinocchio's terms at seeded random states, 1e-9. For parallel_pid the
+    estimate θ̂ is random: ĝ(q) = G θ̂ is then the gravity of a model with those parameters."""
+    task, fn = tasks[name], modules[name][kind]
+    model, frame = task.robot.model, task.robot.frame_id
+    rng = np.random.default_rng(12)
+    worst = 0.0
+    for _ in range(STATES):
+        q = random_q(task, rng, name)
+        inp = random_inputs(kind, task, rng, q)
+        t = terms(model, frame, q)
+        g_hat = None
+        if kind == "parallel_pid":
+            g_hat = t.G @ inp["theta_hat"]
+        out = fn(**inp)
+        ref = reference_law(kind, t, inp, g_hat)
+        for key, value in ref.items():
+            err = rel_err(out[key] if key != "tau" else out["tau_unsaturated"], value)
+            worst = max(worst, err)
+            assert err < 1e-9, (key, err)
+    record_error(name, kind, worst, STATES)
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_gravity_regressor_matches_pinocchio_with_random_parameters(name, tasks):
+    """g(q) = G(q) θ (13) with θ = (m, m c) per body of random inertias, against Pinocchio's
+    computeGeneralizedGravity of the model carrying them; and the derived G against Pinocchio's
+    joint-torque regressor columns."""
+    task = tasks[name]
+    robot = task.robot
+    qs = cs.SX.sym("q", robot.nq)
+    G_fn = cs.Function("G", [qs], [gravity_regressor(SymbolicRobot(robot, qs))])
+    rng = np.random.default_rng(5)
+    model = robot.model.copy()
+    worst = 0.0
+    for _ in range(STATES):
+        for j in range(1, model.njoints):
+            model.inertias[j] = pin.Inertia.Random()
+        q = random_q(task, rng, name)
+        G_sym = np.array(G_fn(q))
+        g = pin.computeGeneralizedGravity(model, model.createData(), q)
+        worst = max(worst, rel_err(G_sym @ theta_of(model), g),
+                    rel_err(G_sym, terms(robot.model, robot.frame_id, q).G))
+    record_error(name, "gravity regressor (13)", worst, STATES)
+    assert worst < 1e-12
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_the_model_parameters_give_perfect_gravity_compensation(name, tasks, modules):
+    """θ̂ = the URDF's θ: at rest with no error and f_d = f_meas = 0, τ = g(q) exactly."""
+    task, fn = tasks[name], modules[name]["parallel_pid"]
+    q = Q_REF[name]
+    t = terms(task.robot.model, task.robot.frame_id, q)
+    nv = task.robot.nv
+    out = fn(q=q, q_dot=np.zeros(nv), x_d=t.x, f_d=np.zeros(3), f_meas=np.zeros(3),
+             z=np.zeros(3), dt=one(DT), theta_hat=theta_of(task.robot.model),
+             **_scalars(GAINS), **({"d_N": one(D_N)} if nv > 3 else {}))
+    assert rel_err(out["tau"], t.g) < 1e-12
+
+
+def _scalars(d: dict) -> dict:
+    return {k: one(v) for k, v in d.items()}
+
+
+def one(x: float) -> np.ndarray:
+    """A scalar port's value (shape (1,))."""
+    return np.array([float(x)])
+
+
+# --- (71) and its initialisation --------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_filter_initialisation_makes_71_hold_at_every_tick(name, tasks, modules):
+    """Along a seeded joint path with f_meas = −K (x − x_0): e = −α φ + β Δf + K v stays 0 to
+    1e-12 from z0 of parallel_output_feedback_init (φ(0) = (β/α) Δf(0)), while the printed
+    φ(0) = β Δf(0) leaves e_k = aᵏ β (1 − α) Δf(0), a = exp(−α dt): (71) fails (erratum)."""
+    task, mod = tasks[name], modules[name]
+    robot = task.robot
+    rng = np.random.default_rng(7)
+    q0 = Q_REF[name]
+    n = np.array([0.3, -0.2, -1.0])
+    n /= np.linalg.norm(n)
+    k = 1e4
+    x_first = terms(robot.model, robot.frame_id, q0).x
+    x0 = x_first - 0.002 * n
+    K = k * np.outer(n, n)
+    f_d = 10 * n
+    base = dict(x_d=x_first, f_d=f_d, dt=one(DT), **_scalars(GAINS),
+                **({"d_N": one(D_N)} if robot.nv > 3 else {}))
+    alpha, beta = 150.0, 90.0
+    filt = dict(alpha=one(alpha), beta=one(beta))
+    f_meas0 = -K @ (x_first - x0)
+    z_good = mod["parallel_output_feedback_init"](q=q0, f_d=f_d, f_meas=f_meas0, **filt)["z0"]
+    z_printed = z_good.copy()
+    z_printed[6:9] = beta * (f_d + f_meas0)
+    a = np.exp(-alpha * DT)
+    e_printed0 = beta * (1 - alpha) * (f_d + f_meas0)
+    q = q0.copy()
+    worst = 0.0
+    for step in range(50):
+        f_meas = -K @ (terms(robot.model, robot.frame_id, q).x - x0)
+        outs = []
+        for z in (z_good, z_printed):
+            outs.append(mod["parallel_output_feedback"](q=q, q_dot=np.zeros(robot.nv),
+                                                        f_meas=f_meas, z=z, **base, **filt))
+        e_good, e_printed = (-alpha * z[6:9] + beta * o["delta_f"] + K @ o["v"]
+                             for z, o in zip((z_good, z_printed), outs, strict=True))
+        worst = max(worst, np.linalg.norm(e_good) / (beta * np.linalg.norm(f_d + f_meas0)))
+        np.testing.assert_allclose(e_printed, a ** step * e_printed0, rtol=1e-6,
+                                   atol=1e-9 * np.linalg.norm(e_printed0))
+        z_good, z_printed = outs[0]["z_next"], outs[1]["z_next"]
+        q = q + 0.002 * rng.standard_normal(robot.nv)
+    assert worst < 1e-12
+    record_error(name, "(71) with the corrected phi(0)", worst, 50)
+
+
+def test_init_helper_matches_the_rule(tasks, modules):
+    """z0 = (0, x(q), (β/α)(f_d + f_meas)[, q])."""
+    for name in TASKS:
+        task, fn = tasks[name], modules[name]["parallel_output_feedback_init"]
+        q = Q_REF[name]
+        f_d, f_meas = np.array([1.0, 2.0, 3.0]), np.array([-0.5, 0.2, 4.0])
+        z0 = fn(q=q, f_d=f_d, f_meas=f_meas, alpha=one(4.0), beta=one(3.0))["z0"]
+        x = terms(task.robot.model, task.robot.frame_id, q).x
+        expected = np.concatenate([np.zeros(3), x, 0.75 * (f_d + f_meas)]
+                                  + ([q] if task.robot.nv > 3 else []))
+        np.testing.assert_allclose(z0, expected, rtol=1e-14, atol=1e-15)
+
+
+# --- the margin of (80) -----------------------------------------------------------------------
+
+
+def _vdot_form(B: np.ndarray, n: np.ndarray, k: float, kP: float, kD: float, kF: float,
+               kI: float, alpha: float, beta: float) -> np.ndarray:
+    """−(Hᵀ S + S H)/2 of (77)–(82) at C = 0 (10 x 10), with (83)."""
+    kFp, r1, r2 = 1 + kF, kI / (1 + kF), kD / kP
+    kphi = r2 * kI
+    Bi, I3, O3 = np.linalg.inv(B), np.eye(3), np.zeros((3, 3))
+    col = n.reshape(3, 1)
+    H = np.block([[O3, -kP * Bi, kD * Bi, -Bi @ col],
+                  [I3, O3, O3, np.zeros((3, 1))],
+                  [-beta * I3, O3, -alpha * I3, np.zeros((3, 1))],
+                  [k * kFp * col.T, k * kI * col.T, k * kphi * col.T, np.zeros((1, 1))]])
+    S = np.block([[B, r1 * B, r1 * r2 * B, np.zeros((3, 1))],
+                  [r1 * B, kP * I3, O3, np.zeros((3, 1))],
+                  [r1 * r2 * B, O3, kD / beta * I3, np.zeros((3, 1))],
+                  [np.zeros((1, 9)), np.array([[1 / (kFp * k)]])]])
+    return -(H.T @ S + S @ H) / 2
+
+
+def test_output_feedback_margin_is_necessary_for_the_certificate_80(tasks, modules):
+    """For seeded gains: margin > 0 (its gain terms) ⇔ −V̇′ form ⪰ 0 for a small enough B (any
+    n, k); margin < 0 ⇒ the form is indefinite for every B tried (B-independent necessity).
+    The generated margin equals the formula."""
+    fn = modules["ur5_regulation"]["parallel_output_feedback"]
+    rng = np.random.default_rng(21)
+    inside = outside = 0
+    for _ in range(60):
+        kP, kD, kF, kI = rng.uniform(100, 3000), rng.uniform(5, 300), rng.uniform(0, 2), \
+            rng.uniform(1, 50)
+        alpha, beta = rng.uniform(5, 300), rng.uniform(1, 300)
+        n = rng.standard_normal(3)
+        n /= np.linalg.norm(n)
+        k = 10 ** rng.uniform(2, 5)
+        A = rng.standard_normal((3, 3))
+        B0 = A @ A.T + np.eye(3)
+        gain_margin = min(beta * kD / kP - 1, alpha * kP * (1 + kF) / (beta * kD * kI) - 1)
+        out = fn(q=Q_REF["ur5_regulation"], q_dot=np.zeros(3), x_d=np.zeros(3),
+                 f_d=np.zeros(3), f_meas=np.zeros(3), z=np.zeros(9), dt=one(1e-6),
+                 k_P=one(kP), k_D=one(kD), k_F=one(kF), k_I=one(kI),
+                 alpha=one(alpha), beta=one(beta))
+        np.testing.assert_allclose(out["margin"], min(1 - 1e-6 / DT_MAX, gain_margin),
+                                   rtol=1e-12, atol=1e-15)
+        eig_small = np.linalg.eigvalsh(_vdot_form(1e-9 * B0, n, k, kP, kD, kF, kI, alpha,
+                                                  beta)).min()
+        if gain_margin > 1e-3:
+            inside += 1
+            assert eig_small > -1e-9
+        elif gain_margin < -1e-3:
+            outside += 1
+            for scale in (1e-9, 1e-3, 1.0, 1e3):
+                form = _vdot_form(scale * B0, n, k, kP, kD, kF, kI, alpha, beta)
+                assert np.linalg.eigvalsh(form).min() < 0
+    assert inside >= 5 and outside >= 5
+
+
+# --- refusals ---------------------------------------------------------------------------------
+
+
+def _valid(kind: str, task, name: str) -> dict:
+    return random_inputs(kind, task, np.random.default_rng(3), Q_REF[name])
+
+
+def _tau_safe(task, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    g = pin.computeGeneralizedGravity(task.robot.model, task.robot.model.createData(), q)
+    limits = np.array(effort_limits(task))
+    return np.clip(g - np.array(joint_damping(task)) * q_dot, -limits, limits)
+
+
+@pytest.mark.parametrize("kind", LAWS)
+@pytest.mark.parametrize("name", TASKS)
+def test_bad_inputs_are_refused_naming_the_input_and_keep_tau_safe(name, kind, tasks, modules):
+    """ν, δ, α, β, a gain or dt <= 0 -> INVALID_INPUT naming it; a NaN state -> NONFINITE_INPUT
+    naming 'z'; tau_safe = g(q) − D q̇ (within the effort limits) kept in every refusal."""
+    task, fn = tasks[name], modules[name][kind]
+    inp = _valid(kind, task, name)
+    fn(**inp)
+    assert fn.last_status in (0, 3)
+    bad = [("dt", one(0.0)), ("dt", one(-1e-3)), ("k_P", one(0.0)),
+           ("k_D", one(-1.0)), ("k_F", one(0.0)), ("k_I", one(-2.0))]
+    if kind == "parallel_pid_adaptive_gravity":
+        bad += [("nu", one(0.0)), ("nu", one(-0.1)), ("delta", one(0.0))]
+    if kind == "parallel_output_feedback":
+        bad += [("alpha", one(0.0)), ("beta", one(-1.0))]
+    if task.robot.nv > 3:
+        bad += [("d_N", one(0.0))]
+    nan_z = inp["z"].copy()
+    nan_z[-1] = np.nan
+    bad += [("z", nan_z)]
+    expected_safe = _tau_safe(task, inp["q"], inp["q_dot"])
+    for port, value in bad:
+        with pytest.raises(InputError, match=f"'{port}'") as info:
+            fn(**{**inp, port: value})
+        np.testing.assert_allclose(info.value.kept["tau_safe"], expected_safe, rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", LAWS)
+def test_a_sample_time_over_dt_max_gives_a_negative_margin(kind, tasks, modules):
+    """dt > DT_MAX: margin < 0 (refused once the contract's condition check declares it)."""
+    name = "ur5_regulation"
+    fn = modules[name][kind]
+    inp = _valid(kind, tasks[name], name)
+    assert fn(**inp)["margin"].item() > 0
+    assert fn(**{**inp, "dt": one(2 * DT_MAX)})["margin"].item() < 0
+
+
+@pytest.mark.parametrize("kind", LAWS)
+def test_a_singular_task_jacobian_is_refused_with_its_pivot(kind, tasks, modules):
+    """The UR5's elbow singularity (det J_A = 0, found by bisection on q3): SINGULAR, tau_safe
+    kept; 0.3 rad away the call succeeds with a pivot ratio above the threshold."""
+    name = "ur5_regulation"
+    task, fn = tasks[name], modules[name][kind]
+    model, frame = task.robot.model, task.robot.frame_id
+    q1, q2 = 0.3, -1.0
+
+    def det(q3: float) -> float:
+        return float(np.linalg.det(terms(model, frame, np.array([q1, q2, q3])).J))
+
+    lo, hi = -0.5, 0.0  # det changes sign in between
+    assert det(lo) * det(hi) < 0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if det(mid) * det(lo) > 0 else (lo, mid)
+    q3 = 0.5 * (lo + hi)
+    q = np.array([q1, q2, q3])
+    inp = {**_valid(kind, task, name), "q": q}
+    with pytest.raises(StatusError, match="SINGULAR") as info:
+        fn(**inp)
+    np.testing.assert_allclose(info.value.kept["tau_safe"], _tau_safe(task, q, inp["q_dot"]),
+                               rtol=1e-12)
+    assert fn(**{**inp, "q": q + np.array([0, 0, 0.3])})["pivot_ratio"].item() > 1e-6
+
+
+# --- closed loops on a Pinocchio plant --------------------------------------------------------
+
+NORMAL = np.array([0.5, 0.3, -1.0]) / np.linalg.norm([0.5, 0.3, -1.0])
+STIFFNESS = 1e4
+F_D = 10.0
+SUBSTEPS = 4
+
+
+@dataclass
+class Plane:
+    """Unilateral elastic plane: f = k n nᵀ (x − x_0) when pressed, else 0 (the force the robot
+    exerts on it, (14), (16)); n points into the environment."""
+
+    x0: np.ndarray
+    n: np.ndarray = field(default_factory=NORMAL.copy)
+    k: float = STIFFNESS
+
+    def force(self, x: np.ndarray) -> np.ndarray:
+        return self.k * self.n * max(float(self.n @ (x - self.x0)), 0.0)
+
+
+def with_payload(model: pin.Model, frame: int, mass: float) -> pin.Model:
+    """A copy of model with a point mass at the frame origin (the unknown payload)."""
+    plant = model.copy()
+    f = model.frames[frame]
+    plant.inertias[f.parentJoint] = plant.inertias[f.parentJoint] + pin.Inertia(
+        mass, f.placement.translation, np.zeros((3, 3)))
+    return plant
+
+
+def closed_loop(fn, model: pin.Model, frame: int, plane: Plane, q0: np.ndarray, z0: np.ndarray,
+                fixed: dict, duration: float) -> dict:
+    """1 kHz sampled control (torque held), the plant by semi-implicit Euler on aba with
+    SUBSTEPS substeps per tick; returns the last x, f, z and the largest |f| seen."""
+    data = model.createData()
+    q, v, z = q0.copy(), np.zeros(model.nv), z0.copy()
+    h = DT / SUBSTEPS
+
+    def contact(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        pin.forwardKinematics(model, data, q)
+        pin.updateFramePlacements(model, data)
+        x = data.oMf[frame].translation.copy()
+        J = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+        return x, J, plane.force(x)
+
+    for _ in range(int(round(duration / DT))):
+        x, _, f = contact(q)
+        out = fn(q=q, q_dot=v, f_meas=-f, z=z, **fixed)
+        tau, z = out["tau"], out["z_next"]
+        for _ in range(SUBSTEPS):
+            _, J, f = contact(q)
+            v = v + h * pin.aba(model, data, q, v, tau - J.T @ f)
+            q = q + h * v
+    x, _, f = contact(q)
+    return dict(x=x, f=f, z=z, q=q, v=v)
+
+
+def _loop_setup(task, name: str):
+    model, frame = task.robot.model, task.robot.frame_id
+    q0 = Q_REF[name]
+    x_start = terms(model, frame, q0).x
+    plane = Plane(x0=x_start.copy())
+    t1 = np.cross(NORMAL, [1.0, 0.0, 0.0])
+    t1 /= np.linalg.norm(t1)
+    x_d = x_start + 0.02 * t1 + 0.01 * NORMAL
+    f_d = F_D * NORMAL
+    fixed = dict(x_d=x_d, f_d=f_d, dt=one(DT), **_scalars(GAINS),
+                 **({"d_N": one(D_N)} if task.robot.nv > 3 else {}))
+    P = np.eye(3) - np.outer(NORMAL, NORMAL)
+    x_e = P @ x_d + NORMAL * (NORMAL @ plane.x0 + F_D / STIFFNESS)  # (44)
+    return model, frame, q0, plane, fixed, x_e, P
+
+
+def _initial_state(kind: str, mod, task, q0: np.ndarray, fixed: dict,
+                   theta: np.ndarray) -> tuple[np.ndarray, dict]:
+    if kind == "parallel_pid":
+        return np.zeros(3), {"theta_hat": theta}
+    if kind == "parallel_pid_adaptive_gravity":
+        return np.concatenate([np.zeros(3), theta]), {"nu": one(0.02),
+                                                      "delta": one(5.0)}
+    filt = _scalars(FILTER)
+    z0 = mod["parallel_output_feedback_init"](q=q0, f_d=fixed["f_d"], f_meas=np.zeros(3),
+                                              **filt)["z0"]
+    return z0, filt
+
+
+@pytest.mark.parametrize("kind", LAWS)
+@pytest.mark.parametrize("name", TASKS)
+def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
+    """From rest touching a tilted plane (k = 1e4 N/m), x_d 1 cm behind it and 2 cm along it,
+    f_d = 10 N along n: after 2 s, Δf → 0 (|f − f_d| < 1e-2 N), x at (44): along n at
+    x_0 + f_d / k (1e-5 m), on the plane at x_d (1e-4 m)."""
+    task, mod = tasks[name], modules[name]
+    model, frame, q0, plane, fixed, x_e, P = _loop_setup(task, name)
+    z0, extra = _initial_state(kind, mod, task, q0, fixed, theta_of(model))
+    end = closed_loop(mod[kind], model, frame, plane, q0, z0, {**fixed, **extra}, 2.0)
+    force_err = np.linalg.norm(end["f"] - fixed["f_d"])
+    normal_err = abs(NORMAL @ (end["x"] - x_e))
+    plane_err = np.linalg.norm(P @ (end["x"] - x_e))
+    record_error(name, f"{kind} loop |df|", force_err, 1)
+    assert force_err < 1e-2, force_err
+    assert normal_err < 1e-5, normal_err
+    assert plane_err < 1e-4, plane_err
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_unknown_payload_offsets_pid_by_64_and_the_adaptive_law_removes_it(name, tasks,
+                                                                            modules):
+    """A 0.5 kg point mass at the frame, not in θ̂: parallel_pid settles at (64), the plane
+    offset −k_P⁻¹ (I − n nᵀ) (g − ĝ) with g − ĝ = (0, 0, 0.5 g₀) (2e-5 m), force still f_d
+    (65); parallel_pid_adaptive_gravity from the same θ̂ reaches (44) within a tenth of that."""
+    task, mod = tasks[name], modules[name]
+    model, frame, q0, _, fixed, x_e, P = _loop_setup(task, name)
+    plant = with_payload(model, frame, 0.5)
+    theta = theta_of(model)
+    g0 = -model.gravity.linear
+    offset = -P @ (0.5 * g0) / GAINS["k_P"]
+    ends = {}
+    for kind in ("parallel_pid", "parallel_pid_adaptive_gravity"):
+        plane = Plane(x0=terms(model, frame, q0).x)
+        z0, extra = _initial_state(kind, mod, task, q0, fixed, theta)
+        ends[kind] = closed_loop(mod[kind], plant, frame, plane, q0, z0, {**fixed, **extra},
+                                 3.0)
+    pid, adaptive = ends["parallel_pid"], ends["parallel_pid_adaptive_gravity"]
+    assert np.linalg.norm(pid["f"] - fixed["f_d"]) < 1e-2
+    assert np.linalg.norm(P @ (pid["x"] - x_e) - offset) < 2e-5
+    assert np.linalg.norm(offset) > 1e-3
+    assert np.linalg.norm(adaptive["f"] - fixed["f_d"]) < 1e-2
+    adaptive_err = np.linalg.norm(P @ (adaptive["x"] - x_e))
+    record_error(name, "adaptive loop plane error", adaptive_err, 1)
+    assert adaptive_err < 0.1 * np.linalg.norm(offset)
