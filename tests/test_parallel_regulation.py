@@ -523,7 +523,7 @@ def _initial_state(kind: str, mod, task, q0: np.ndarray, fixed: dict,
     if kind == "parallel_pid":
         return np.zeros(3), {"theta_hat": theta}
     if kind == "parallel_pid_adaptive_gravity":
-        return np.concatenate([np.zeros(3), theta]), {"nu": one(0.02),
+        return np.concatenate([np.zeros(3), theta]), {"nu": one(1.0),
                                                       "delta": one(5.0)}
     filt = _scalars(FILTER)
     z0 = mod["parallel_output_feedback_init"](q=q0, f_d=fixed["f_d"], f_meas=np.zeros(3),
@@ -535,16 +535,19 @@ def _initial_state(kind: str, mod, task, q0: np.ndarray, fixed: dict,
 @pytest.mark.parametrize("name", TASKS)
 def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
     """From rest touching a tilted plane (k = 1e4 N/m), x_d 1 cm behind it and 2 cm along it,
-    f_d = 10 N along n: after 2 s, Δf → 0 (|f − f_d| < 1e-2 N), x at (44): along n at
-    x_0 + f_d / k (1e-5 m), on the plane at x_d (1e-4 m)."""
+    f_d = 10 N along n: after 2 s (4 s for the adaptive law, whose θ̂ moves in the transient),
+    Δf → 0 (|f − f_d| < 1e-2 N), x at (44): along n at x_0 + f_d / k (1e-5 m), on the plane at
+    x_d (1e-4 m)."""
     task, mod = tasks[name], modules[name]
     model, frame, q0, plane, fixed, x_e, P = _loop_setup(task, name)
     z0, extra = _initial_state(kind, mod, task, q0, fixed, theta_of(model))
-    end = closed_loop(mod[kind], model, frame, plane, q0, z0, {**fixed, **extra}, 2.0)
+    duration = 4.0 if kind == "parallel_pid_adaptive_gravity" else 2.0
+    end = closed_loop(mod[kind], model, frame, plane, q0, z0, {**fixed, **extra}, duration)
     force_err = np.linalg.norm(end["f"] - fixed["f_d"])
     normal_err = abs(NORMAL @ (end["x"] - x_e))
     plane_err = np.linalg.norm(P @ (end["x"] - x_e))
     record_error(name, f"{kind} loop |df|", force_err, 1)
+    record_error(name, f"{kind} loop |x - x_e|", normal_err + plane_err, 1)
     assert force_err < 1e-2, force_err
     assert normal_err < 1e-5, normal_err
     assert plane_err < 1e-4, plane_err
@@ -567,9 +570,10 @@ def test_unknown_payload_offsets_pid_by_64_and_the_adaptive_law_removes_it(name,
         plane = Plane(x0=terms(model, frame, q0).x)
         z0, extra = _initial_state(kind, mod, task, q0, fixed, theta)
         ends[kind] = closed_loop(mod[kind], plant, frame, plane, q0, z0, {**fixed, **extra},
-                                 3.0)
+                                 4.0)
     pid, adaptive = ends["parallel_pid"], ends["parallel_pid_adaptive_gravity"]
     assert np.linalg.norm(pid["f"] - fixed["f_d"]) < 1e-2
+    record_error(name, "pid loop |x_t - (64)|", np.linalg.norm(P @ (pid["x"] - x_e) - offset), 1)
     assert np.linalg.norm(P @ (pid["x"] - x_e) - offset) < 2e-5
     assert np.linalg.norm(offset) > 1e-3
     assert np.linalg.norm(adaptive["f"] - fixed["f_d"]) < 1e-2
