@@ -537,7 +537,9 @@ def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
     """From rest touching a tilted plane (k = 1e4 N/m), x_d 1 cm behind it and 2 cm along it,
     f_d = 10 N along n: after 2 s (4 s for the adaptive law, whose θ̂ moves in the transient),
     Δf → 0 (|f − f_d| < 1e-2 N), x at (44): along n at x_0 + f_d / k (1e-5 m), on the plane at
-    x_d (1e-4 m)."""
+    x_d (1e-4 m). There z = 0 of (49) and z' = 0 of (76): w (51) = 0, i.e. k_I nᵀι = k_P d
+    (52), and y (73) = nᵀ (k'_F Δf + k_I ι − k_φ φ − k_P d n) = 0 with the minus sign derived
+    from (69) in (1); the printed + k_P d n term would leave y = 2 k_P d (erratum)."""
     task, mod = tasks[name], modules[name]
     model, frame, q0, plane, fixed, x_e, P = _loop_setup(task, name)
     z0, extra = _initial_state(kind, mod, task, q0, fixed, theta_of(model))
@@ -551,6 +553,17 @@ def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
     assert force_err < 1e-2, force_err
     assert normal_err < 1e-5, normal_err
     assert plane_err < 1e-4, plane_err
+    d = F_D / STIFFNESS + NORMAL @ (plane.x0 - fixed["x_d"])  # (52)
+    kP, kI = GAINS["k_P"], GAINS["k_I"]
+    k_I_iota_n = kI * NORMAL @ end["z"][:3]
+    assert abs(k_I_iota_n - kP * d) < 2e-3 * abs(kP * d)  # w = 0 (51)
+    if kind == "parallel_output_feedback":
+        kFp, k_phi = 1 + GAINS["k_F"], GAINS["k_D"] * kI / kP
+        delta_f = fixed["f_d"] - end["f"]
+        base = NORMAL @ (kFp * delta_f + kI * end["z"][:3] - k_phi * end["z"][6:9])
+        y_derived, y_printed = base - kP * d, base + kP * d
+        assert abs(y_derived) < 1e-6 * abs(kP * d)
+        np.testing.assert_allclose(y_printed, 2 * kP * d, rtol=1e-6)
 
 
 @pytest.mark.parametrize("name", TASKS)

@@ -323,6 +323,20 @@ def _zero_configuration(values: dict) -> dict:
     return {**values, "q": np.zeros_like(values["q"])}
 
 
+# Paper 002 (translational task, J_A = the 3 linear rows of J): configurations where J_A J_A^T
+# is singular, by nq: the wrist-locked UR5 at its elbow singularity (det J_A = 0 by bisection on
+# q3) and the Panda at a maximum of the tool point's distance from joint 2 (J_A^T (x - c) = 0
+# by Newton), smallest singular value of J_A 1e-16 (tests/test_parallel_regulation.py).
+TRANSLATIONAL_SINGULAR_Q = {
+    3: [0.3, -1.0, -0.23677399645493957],
+    7: [0.0, 0.5, 0.0, -0.46700242365301137, 0.0, 2.957079179955643, 0.0],
+}
+
+
+def _translational_singular(values: dict) -> dict:
+    return {**values, "q": np.array(TRANSLATIONAL_SINGULAR_Q[len(values["q"])])}
+
+
 # Function kind -> an input change that makes a factorised matrix singular. N with a zero
 # column makes N^T Lambda N (and N^T A N, the Gram matrices of N) singular; a repeated column of
 # S1 makes the Gram matrix of [S1 T2] singular; q = 0 stretches the UR5 (elbow and wrist
@@ -342,6 +356,9 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
+    "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
+    "parallel_pid_adaptive_gravity": _translational_singular,
+    "parallel_output_feedback": _translational_singular,
 }
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
@@ -537,6 +554,13 @@ NO_OVERFLOW = {
     ("ur5_spring_plate", "environment"), ("panda_rigid_plane", "environment"),
     ("ur5_crank", "environment_coordinates"), ("ur5_spring_plate", "environment_coordinates"),
     ("panda_rigid_plane", "environment_coordinates"),
+    # paper 002: each law is linear in every input but q, which enters through sin and cos
+    ("ur5_regulation", "parallel_pid"), ("ur5_regulation", "parallel_pid_adaptive_gravity"),
+    ("ur5_regulation", "parallel_output_feedback"),
+    ("ur5_regulation", "parallel_output_feedback_init"),
+    ("panda_regulation", "parallel_pid"), ("panda_regulation", "parallel_pid_adaptive_gravity"),
+    ("panda_regulation", "parallel_output_feedback"),
+    ("panda_regulation", "parallel_output_feedback_init"),
 }
 
 

@@ -148,7 +148,8 @@ PORT_Q_DOT_UNUSED = Port("rad/s|m/s", "q̇", PORT_Q_DOT.equation, "joint velocit
                          "tau_safe only, the law (69) does not use it")
 PORT_THETA = Port("kg, kg m per entry", "θ̂", "g = G θ, (13), 002", "gravity parameters, per "
                   "body: m, m c_x, m c_y, m c_z (joint frame, pinocchio toDynamicParameters()"
-                  "[:4]); the model's values give g_hat = g")
+                  "[:4]); the model's values give g_hat = g", frame="m c in each body's joint "
+                  "frame")
 PORT_PIVOT = Port("1", "", "min_k d_k / max_j |A_jj|", "smallest relative Cholesky pivot of "
                   "J_A J_A^T (nv = 3) or of M and J_A M^-1 J_A^T (nv > 3); below the threshold "
                   "the call returns STATUS_SINGULAR", checks=("pivot",))
@@ -206,7 +207,9 @@ def _inputs(sig: Signature, task: Task, n_z: int, z_port: Port, q_dot_port: Port
 
 
 def _z_port(layout: str, equation: str) -> Port:
-    return Port("per block (see description)", "z", equation, f"controller state: {layout}")
+    return Port("per block (see description)", "z", equation, f"controller state: {layout}",
+                frame="world (iota, chi, phi); joint space (chi_q); each body's joint frame "
+                "(theta_hat)")
 
 
 def _dt_margin(dt: cs.SX) -> cs.SX:
@@ -274,7 +277,8 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     sig = Signature("parallel_pid_adaptive_gravity")
     c = _inputs(sig, task, M_TASK + r, _z_port(f"(iota (3, N s), theta_hat ({r}, per body m, "
                                                 "m c: kg, kg m))", "(48), (66), 002"))
-    nu = sig.input("nu", 1, _gain("ν", "N m/kg^2 (mass entries)", "(66), 002", "inverse adaptation gain"))
+    nu = sig.input("nu", 1, _gain("ν", "N m/kg^2 (mass entries)", "(66), 002",
+                                  "inverse adaptation gain"))
     delta = sig.input("delta", 1, _gain("δ", "1/s", "(61), (66), 002", "Lyapunov constant of "
                                         "Q (61) in the adaptive law (k_D > delta lambda_M)"))
     iota, theta_hat = c.z[:M_TASK], c.z[M_TASK:]
@@ -287,7 +291,8 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     tau_N = None if c.d_N is None else tp.null_damping(c.d_N, c.q_dot)
     torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, g_hat_q, tau_N), PORT_TAU)
     sig.output("z_next", cs.vertcat(iota + c.dt * delta_f, theta_hat + c.dt * theta_dot),
-               Port("N s; kg, kg m", "(ι, θ̂)", "(48), (66), 002", "next state"))
+               Port("N s; kg, kg m", "(ι, θ̂)", "(48), (66), 002", "next state",
+                    frame="iota: world; theta_hat: m c in each body's joint frame"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)
     sig.output("margin", _dt_margin(c.dt), _margin_port("dt <= DT_MAX", "1 - dt/DT_MAX"))
     return sig.function()
@@ -300,8 +305,9 @@ def _filter_inputs(sig: Signature) -> tuple[cs.SX, cs.SX]:
 
 
 def _of_layout(task: Task) -> str:
-    extra = f", chi_q ({task.robot.nv}, rad|m: the same filter on q)" if task.robot.nv > M_TASK \
-        else ""
+    extra = ""
+    if task.robot.nv > M_TASK:
+        extra = f", chi_q ({task.robot.nv}, rad|m: the same filter on q)"
     return f"(iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N){extra})"
 
 
@@ -383,7 +389,8 @@ def requires_translational(fn: str, filter_q: bool = False) -> Callable[[Task], 
 
 
 DERIVATIONS = (
-    Derivation("parallel_pid", build_parallel_pid, __name__, requires_translational("parallel_pid")),
+    Derivation("parallel_pid", build_parallel_pid, __name__,
+               requires_translational("parallel_pid")),
     Derivation("parallel_pid_adaptive_gravity", build_parallel_pid_adaptive_gravity, __name__,
                requires_translational("parallel_pid_adaptive_gravity")),
     Derivation("parallel_output_feedback", build_parallel_output_feedback, __name__,

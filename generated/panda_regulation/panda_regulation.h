@@ -220,7 +220,7 @@ size_t panda_regulation_dynamics_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[3] controller state: iota = int delta_f dt (3, N s)
- *       unit per block (see description); symbol z; (48), 002
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), 002
  *   dt[1] sample time, 0 < dt <= 0.01 (margin)
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
  *       checked: positive
@@ -240,7 +240,7 @@ size_t panda_regulation_dynamics_sizeof(int which);
  *       unit N m s/rad; symbol d_N; tau_N = -d_N N^T N q_dot
  *       checked: positive
  *   theta_hat[28] gravity parameters, per body: m, m c_x, m c_y, m c_z (joint frame, pinocchio toDynamicParameters()[:4]); the model's values give g_hat = g
- *       unit kg, kg m per entry; symbol theta_hat; g = G theta, (13), 002
+ *       unit kg, kg m per entry; frame: m c in each body's joint frame; symbol theta_hat; g = G theta, (13), 002
  * Outputs:
  *   tau[7] joint torque command
  *       unit N m|N; symbol tau; tau = J_A^T u, (4), 002
@@ -349,7 +349,7 @@ size_t panda_regulation_parallel_pid_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[31] controller state: (iota (3, N s), theta_hat (28, per body m, m c: kg, kg m))
- *       unit per block (see description); symbol z; (48), (66), 002
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), (66), 002
  *   dt[1] sample time, 0 < dt <= 0.01 (margin)
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
  *       checked: positive
@@ -385,7 +385,7 @@ size_t panda_regulation_parallel_pid_sizeof(int which);
  *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
  *       checked: safe
  *   z_next[31] next state
- *       unit N s; kg, kg m; symbol (iota, theta_hat); (48), (66), 002
+ *       unit N s; kg, kg m; frame: iota: world; theta_hat: m c in each body's joint frame; symbol (iota, theta_hat); (48), (66), 002
  *   u[3] task-space force of the law; tau = J_A^T (u - g_hat(x)) + g_hat(q) + tau_N
  *       unit N; frame: world; symbol u; (48)/(69), 002
  *   x[3] position of the frame origin
@@ -484,7 +484,7 @@ size_t panda_regulation_parallel_pid_adaptive_gravity_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[16] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N), chi_q (7, rad|m: the same filter on q))
- *       unit per block (see description); symbol z; (68)-(70), 002
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (68)-(70), 002
  *   dt[1] sample time, 0 < dt <= 0.01 (margin)
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
  *       checked: positive
@@ -630,7 +630,7 @@ size_t panda_regulation_parallel_output_feedback_sizeof(int which);
  *       checked: positive
  * Outputs:
  *   z0[16] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N), chi_q (7, rad|m: the same filter on q))
- *       unit per block (see description); symbol z; (71), 002 (corrected)
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (71), 002 (corrected)
  */
 #define PANDA_REGULATION_PARALLEL_OUTPUT_FEEDBACK_INIT_IN_Q_LEN 7
 #define PANDA_REGULATION_PARALLEL_OUTPUT_FEEDBACK_INIT_IN_F_D_LEN 3

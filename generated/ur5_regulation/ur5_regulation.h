@@ -220,7 +220,7 @@ size_t ur5_regulation_dynamics_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[3] controller state: iota = int delta_f dt (3, N s)
- *       unit per block (see description); symbol z; (48), 002
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), 002
  *   dt[1] sample time, 0 < dt <= 0.01 (margin)
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
  *       checked: positive
@@ -237,7 +237,7 @@ size_t ur5_regulation_dynamics_sizeof(int which);
  *       unit 1/s; symbol k_I; (48), 002
  *       checked: positive
  *   theta_hat[12] gravity parameters, per body: m, m c_x, m c_y, m c_z (joint frame, pinocchio toDynamicParameters()[:4]); the model's values give g_hat = g
- *       unit kg, kg m per entry; symbol theta_hat; g = G theta, (13), 002
+ *       unit kg, kg m per entry; frame: m c in each body's joint frame; symbol theta_hat; g = G theta, (13), 002
  * Outputs:
  *   tau[3] joint torque command
  *       unit N m|N; symbol tau; tau = J_A^T u, (4), 002
@@ -344,7 +344,7 @@ size_t ur5_regulation_parallel_pid_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[15] controller state: (iota (3, N s), theta_hat (12, per body m, m c: kg, kg m))
- *       unit per block (see description); symbol z; (48), (66), 002
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), (66), 002
  *   dt[1] sample time, 0 < dt <= 0.01 (margin)
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
  *       checked: positive
@@ -377,7 +377,7 @@ size_t ur5_regulation_parallel_pid_sizeof(int which);
  *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
  *       checked: safe
  *   z_next[15] next state
- *       unit N s; kg, kg m; symbol (iota, theta_hat); (48), (66), 002
+ *       unit N s; kg, kg m; frame: iota: world; theta_hat: m c in each body's joint frame; symbol (iota, theta_hat); (48), (66), 002
  *   u[3] task-space force of the law; tau = J_A^T (u - g_hat(x)) + g_hat(q) + tau_N
  *       unit N; frame: world; symbol u; (48)/(69), 002
  *   x[3] position of the frame origin
@@ -474,7 +474,7 @@ size_t ur5_regulation_parallel_pid_adaptive_gravity_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[9] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N))
- *       unit per block (see description); symbol z; (68)-(70), 002
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (68)-(70), 002
  *   dt[1] sample time, 0 < dt <= 0.01 (margin)
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
  *       checked: positive
@@ -615,7 +615,7 @@ size_t ur5_regulation_parallel_output_feedback_sizeof(int which);
  *       checked: positive
  * Outputs:
  *   z0[9] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N))
- *       unit per block (see description); symbol z; (71), 002 (corrected)
+ *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (71), 002 (corrected)
  */
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_INIT_IN_Q_LEN 3
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_INIT_IN_F_D_LEN 3
