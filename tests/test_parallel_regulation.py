@@ -537,7 +537,8 @@ def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
     """From rest touching a tilted plane (k = 1e4 N/m), x_d 1 cm behind it and 2 cm along it,
     f_d = 10 N along n: after 2 s (4 s for the adaptive law, whose θ̂ moves in the transient),
     Δf → 0 (|f − f_d| < 1e-2 N), x at (44): along n at x_0 + f_d / k (1e-5 m), on the plane at
-    x_d (1e-4 m). There z = 0 of (49) and z' = 0 of (76): w (51) = 0, i.e. k_I nᵀι = k_P d
+    x_d (1e-4 m), q̇ → 0 except for the adaptive law on the Panda, whose posture drifts (see
+    below). There z = 0 of (49) and z' = 0 of (76): w (51) = 0, i.e. k_I nᵀι = k_P d
     (52), and y (73) = nᵀ (k'_F Δf + k_I ι − k_φ φ − k_P d n) = 0 with the minus sign derived
     from (69) in (1); the printed + k_P d n term would leave y = 2 k_P d (erratum)."""
     task, mod = tasks[name], modules[name]
@@ -550,6 +551,19 @@ def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
     plane_err = np.linalg.norm(P @ (end["x"] - x_e))
     record_error(name, f"{kind} loop |df|", force_err, 1)
     record_error(name, f"{kind} loop |x - x_e|", normal_err + plane_err, 1)
+    record_error(name, f"{kind} loop |q_dot|", float(np.linalg.norm(end["v"])), 1)
+    if kind == "parallel_pid_adaptive_gravity" and task.robot.nv > 3:
+        # (66) adapts θ̂ on the task-space error only: the converged θ̂ leaves a null-space
+        # gravity error Nᵀ (G θ̂ − g) that the damping balances by a steady self-motion,
+        # d_N Nᵀ N q̇ = Nᵀ (G θ̂ − g) (x at rest, the posture drifting)
+        t = terms(model, frame, end["q"])
+        Mi = np.linalg.inv(t.M)
+        N = np.eye(model.nv) - Mi @ t.J.T @ np.linalg.solve(t.J @ Mi @ t.J.T, t.J)
+        drive = N.T @ (t.G @ end["z"][3:] - t.g)
+        assert rel_err(D_N * N.T @ N @ end["v"], drive) < 0.02
+        assert np.linalg.norm(end["v"]) > 1e-4
+    else:
+        assert np.linalg.norm(end["v"]) < 1e-3  # at rest, self-motion included
     assert force_err < 1e-2, force_err
     assert normal_err < 1e-5, normal_err
     assert plane_err < 1e-4, plane_err
@@ -593,3 +607,24 @@ def test_unknown_payload_offsets_pid_by_64_and_the_adaptive_law_removes_it(name,
     adaptive_err = np.linalg.norm(P @ (adaptive["x"] - x_e))
     record_error(name, "adaptive loop plane error", adaptive_err, 1)
     assert adaptive_err < 0.1 * np.linalg.norm(offset)
+
+
+@pytest.mark.parametrize("kind", LAWS)
+def test_null_space_damping_adds_no_task_acceleration_and_only_dissipates(kind, tasks, modules):
+    """Panda (m = 3 < n = 7): the d_N part of τ (τ at d_N = 2 minus τ at d_N = 1, i.e. τ_N at
+    d_N = 1) satisfies J_A M⁻¹ τ_N = 0 (dynamically consistent: (1) unchanged) and
+    wᵀ τ_N ≤ 0 for the damped velocity w (q̇, or the filtered v_q of the output feedback)."""
+    name = "panda_regulation"
+    task, fn = tasks[name], modules[name][kind]
+    rng = np.random.default_rng(17)
+    for _ in range(STATES):
+        q = random_q(task, rng, name)
+        inp = random_inputs(kind, task, rng, q)
+        tau = [fn(**{**inp, "d_N": one(d)})["tau_unsaturated"] for d in (1.0, 2.0)]
+        tau_N = tau[1] - tau[0]
+        t = terms(task.robot.model, task.robot.frame_id, q)
+        w = inp["q_dot"]
+        if kind == "parallel_output_feedback":
+            w = inp["beta"].item() * (q - inp["z"][9:])
+        assert np.linalg.norm(t.J @ np.linalg.solve(t.M, tau_N)) < 1e-10 * np.linalg.norm(tau_N)
+        assert w @ tau_N < 0

@@ -23,7 +23,10 @@ dissipates). What changes in the claims for m < n: the equilibria (44), (47), (6
 unchanged (at rest J_Aᵀ (u − f) = 0 with J_A of full row rank), B becomes the pseudo-inertia
 (J_A M⁻¹ J_Aᵀ)⁻¹ and the paper's Lyapunov proofs (m = n) do not cover the self-motion: x
 converges, q reaches some point of the self-motion manifold (not unique), and a gravity error
-with a null-space component (ĝ ≠ g off the payload's range J_Aᵀ) can make the posture drift.
+with a null-space component, Nᵀ (ĝ(q) − g(q)) ≠ 0, makes the posture drift at the steady rate
+d_N Nᵀ N q̇ = Nᵀ (ĝ − g). The adaptive law (66) sees only the task-space error, so its converged
+θ̂ generally leaves such a component: on the Panda the hand settles at (44) while q̇ stays at
+1.5e-3 rad/s (tests/test_parallel_regulation.py).
 
 Gain conditions. The paper's conditions for (48) and (66) (P (59), Q (61) positive definite, V̇,
 Ẇ ≤ 0) all involve the stiffness k or λ_M of B (5), e.g. k_D (1 + k_F) > λ_M k_I for every k:
