@@ -628,3 +628,41 @@ def test_null_space_damping_adds_no_task_acceleration_and_only_dissipates(kind, 
             w = inp["beta"].item() * (q - inp["z"][9:])
         assert np.linalg.norm(t.J @ np.linalg.solve(t.M, tau_N)) < 1e-10 * np.linalg.norm(tau_N)
         assert w @ tau_N < 0
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_adaptive_law_cancels_the_cross_term_of_67(name, tasks, modules):
+    """With θ̃ = θ − θ̂ (63), μ = (−B⁻¹ G(x) θ̃, 0, 0) and Q (61) with γ = δ k k_I / k_P, the
+    generated update θ̂̇ = (θ̂_next − θ̂)/dt makes zᵀ Q μ + ν θ̃ᵀ θ̃̇ = 0 for every θ̃, i.e.
+    ν θ̂̇ = −G(x)ᵀ (ẋ − δ ε − γ w n), at states of the contact (ι ∥ n, (49)–(52)); B = (J_A M⁻¹
+    J_Aᵀ)⁻¹, G(x) = J̄ᵀ G(q) from Pinocchio. The printed (66) is consistent with (63)."""
+    task, fn = tasks[name], modules[name]["parallel_pid_adaptive_gravity"]
+    rng = np.random.default_rng(31)
+    kP, kD, kF, kI = GAINS.values()
+    worst = 0.0
+    for _ in range(STATES):
+        q = random_q(task, rng, name)
+        t = terms(task.robot.model, task.robot.frame_id, q)
+        n = rng.standard_normal(3)
+        n /= np.linalg.norm(n)
+        k, f_d = 10 ** rng.uniform(3, 5), rng.uniform(1, 20)
+        x0, x_d = t.x + 0.01 * rng.standard_normal(3), t.x + 0.01 * rng.standard_normal(3)
+        iota = rng.uniform(-5, 5) * n
+        nu, delta = rng.uniform(0.1, 2), rng.uniform(0.5, 10)
+        inp = random_inputs("parallel_pid_adaptive_gravity", task, rng, q)
+        inp.update(x_d=x_d, f_d=f_d * n, f_meas=-k * n * (n @ (t.x - x0)),
+                   z=np.concatenate([iota, inp["z"][3:]]), nu=one(nu), delta=one(delta),
+                   **_scalars(GAINS))
+        out = fn(**inp)
+        theta_dot = (out["z_next"][3:] - inp["z"][3:]) / inp["dt"].item()
+        d = f_d / k + n @ x0 - n @ x_d  # (52)
+        x_dot = t.J @ inp["q_dot"]
+        eps = x_d - t.x + d * n  # (50)
+        w = n @ (iota - kP / kI * d * n) / k  # (51)
+        gamma = delta * k * kI / kP
+        Gx = t.jbar_t(t.G)
+        cross_row = -(x_dot - delta * eps - gamma * w * n) @ Gx  # zᵀ Q μ = cross_row θ̃
+        worst = max(worst, rel_err(cross_row - nu * theta_dot, np.zeros_like(theta_dot))
+                    / np.linalg.norm(cross_row))
+    record_error(name, "(66) cancels (67)'s cross term", worst, STATES)
+    assert worst < 1e-9
