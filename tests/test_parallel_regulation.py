@@ -119,13 +119,11 @@ def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = N
             z_next.append(inp["q"] + a * (z[9:] - inp["q"]))
         extra = -k_phi * phi
         out.update(v=vel, k_phi=np.array([k_phi]),
-                   margin=np.array([min(1 - dt / DT_MAX, beta * kD / kP - 1,
-                                        alpha * kP * (1 + kF) / (beta * kD * kI) - 1)]))
+                   gain_margin=np.array([gain_margin(inp)]))
     else:
         vel = t.J @ inp["q_dot"]
         w = inp["q_dot"] if t.redundant else None
         extra = 0.0
-        out["margin"] = np.array([1 - dt / DT_MAX])
         if kind == "parallel_pid":
             assert g_hat_q is not None
             z_next = [iota + dt * delta_f]
@@ -142,6 +140,13 @@ def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = N
         tau = tau + t.null_damping(inp["d_N"].item(), w)
     out.update(tau=tau, u=u_free + t.jbar_t(g_hat_q), z_next=np.concatenate(z_next))
     return out
+
+
+def gain_margin(inp: dict) -> float:
+    """min(β k_D / k_P − 1, α k_P (1 + k_F) / (β k_D k_I) − 1): the conditions of (80)."""
+    kP, kD, kF, kI, alpha, beta = (inp[k].item() for k in ("k_P", "k_D", "k_F", "k_I",
+                                                           "alpha", "beta"))
+    return min(beta * kD / kP - 1, alpha * kP * (1 + kF) / (beta * kD * kI) - 1)
 
 
 def random_inputs(kind: str, task, rng: np.random.Generator, q: np.ndarray) -> dict:
@@ -166,6 +171,8 @@ def random_inputs(kind: str, task, rng: np.random.Generator, q: np.ndarray) -> d
                                    10 * rng.standard_normal(3)]
                                   + ([q + 0.01 * rng.standard_normal(nv)] if nv > 3 else []))
         inp.update(alpha=one(rng.uniform(10, 500)), beta=one(rng.uniform(10, 500)))
+        while gain_margin(inp) <= 0:  # inside the region of (80)
+            inp.update(alpha=one(rng.uniform(10, 500)), beta=one(rng.uniform(10, 500)))
     return inp
 
 
@@ -181,7 +188,7 @@ LAWS = ("parallel_pid", "parallel_pid_adaptive_gravity", "parallel_output_feedba
 @pytest.mark.parametrize("kind", LAWS)
 @pytest.mark.parametrize("name", TASKS)
 def test_law_matches_numpy_on_pinocchio(name, kind, tasks, modules):
-    """τ, z_next, u, x, Δf (and v, k_φ, margin) of each law equal the numpy implementation of
+    """τ, z_next, u, x, Δf (and v, k_φ, gain_margin) of each law equal the numpy implementation of
     the paper's law on Pinocchio's terms at seeded random states, 1e-9. For parallel_pid the
     estimate θ̂ is random: ĝ(q) = G θ̂ is then the gravity of a model with those parameters."""
     task, fn = tasks[name], modules[name][kind]
@@ -333,34 +340,41 @@ def _vdot_form(B: np.ndarray, n: np.ndarray, k: float, kP: float, kD: float, kF:
 
 
 def test_output_feedback_margin_is_necessary_for_the_certificate_80(tasks, modules):
-    """For seeded gains: margin > 0 (its gain terms) ⇔ −V̇′ form ⪰ 0 for a small enough B (any
-    n, k); margin < 0 ⇒ the form is indefinite for every B tried (B-independent necessity).
-    The generated margin equals the formula."""
+    """For seeded gains: gain_margin > 0 ⇔ −V̇′ form ⪰ 0 for a small enough B (any n, k);
+    gain_margin < 0 ⇒ the form is indefinite for every B tried (B-independent necessity).
+    The generated gain_margin equals the formula inside; outside, the call is refused
+    (INVALID_INPUT naming the condition gain_margin) with tau_safe kept."""
+    task = tasks["ur5_regulation"]
     fn = modules["ur5_regulation"]["parallel_output_feedback"]
     rng = np.random.default_rng(21)
     inside = outside = 0
+    q = Q_REF["ur5_regulation"]
     for _ in range(60):
-        kP, kD, kF, kI = rng.uniform(100, 3000), rng.uniform(5, 300), rng.uniform(0, 2), \
-            rng.uniform(1, 50)
+        kP, kD, kF, kI = (rng.uniform(100, 3000), rng.uniform(5, 300), rng.uniform(0, 2),
+                          rng.uniform(1, 50))
         alpha, beta = rng.uniform(5, 300), rng.uniform(1, 300)
         n = rng.standard_normal(3)
         n /= np.linalg.norm(n)
         k = 10 ** rng.uniform(2, 5)
         A = rng.standard_normal((3, 3))
         B0 = A @ A.T + np.eye(3)
-        gain_margin = min(beta * kD / kP - 1, alpha * kP * (1 + kF) / (beta * kD * kI) - 1)
-        out = fn(q=Q_REF["ur5_regulation"], q_dot=np.zeros(3), x_d=np.zeros(3),
-                 f_d=np.zeros(3), f_meas=np.zeros(3), z=np.zeros(9), dt=one(1e-6),
-                 k_P=one(kP), k_D=one(kD), k_F=one(kF), k_I=one(kI),
-                 alpha=one(alpha), beta=one(beta))
-        np.testing.assert_allclose(out["margin"], min(1 - 1e-6 / DT_MAX, gain_margin),
-                                   rtol=1e-12, atol=1e-15)
+        inp = dict(q=q, q_dot=np.zeros(3), x_d=np.zeros(3), f_d=np.zeros(3),
+                   f_meas=np.zeros(3), z=np.zeros(9), dt=one(1e-3), k_P=one(kP), k_D=one(kD),
+                   k_F=one(kF), k_I=one(kI), alpha=one(alpha), beta=one(beta))
+        margin = gain_margin(inp)
+        if margin > 0:
+            np.testing.assert_allclose(fn(**inp)["gain_margin"], margin, rtol=1e-12)
+        else:
+            with pytest.raises(InputError, match="gain_margin") as info:
+                fn(**inp)
+            np.testing.assert_allclose(info.value.kept["tau_safe"], _tau_safe(task, q, 0 * q),
+                                       rtol=1e-12, atol=1e-12)
         eig_small = np.linalg.eigvalsh(_vdot_form(1e-9 * B0, n, k, kP, kD, kF, kI, alpha,
                                                   beta)).min()
-        if gain_margin > 1e-3:
+        if margin > 1e-3:
             inside += 1
             assert eig_small > -1e-9
-        elif gain_margin < -1e-3:
+        elif margin < -1e-3:
             outside += 1
             for scale in (1e-9, 1e-3, 1.0, 1e3):
                 form = _vdot_form(scale * B0, n, k, kP, kD, kF, kI, alpha, beta)
@@ -384,14 +398,15 @@ def _tau_safe(task, q: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("kind", LAWS)
 @pytest.mark.parametrize("name", TASKS)
 def test_bad_inputs_are_refused_naming_the_input_and_keep_tau_safe(name, kind, tasks, modules):
-    """ν, δ, α, β, a gain or dt <= 0 -> INVALID_INPUT naming it; a NaN state -> NONFINITE_INPUT
+    """ν, δ, α, β, a gain <= 0, dt <= 0 or > DT_MAX -> INVALID_INPUT naming it; a NaN state ->
+    NONFINITE_INPUT
     naming 'z'; tau_safe = g(q) − D q̇ (within the effort limits) kept in every refusal."""
     task, fn = tasks[name], modules[name][kind]
     inp = _valid(kind, task, name)
     fn(**inp)
     assert fn.last_status in (0, 3)
-    bad = [("dt", one(0.0)), ("dt", one(-1e-3)), ("k_P", one(0.0)),
-           ("k_D", one(-1.0)), ("k_F", one(0.0)), ("k_I", one(-2.0))]
+    bad = [("dt", one(0.0)), ("dt", one(-1e-3)), ("dt", one(1.5 * DT_MAX)),
+           ("k_P", one(0.0)), ("k_D", one(-1.0)), ("k_F", one(0.0)), ("k_I", one(-2.0))]
     if kind == "parallel_pid_adaptive_gravity":
         bad += [("nu", one(0.0)), ("nu", one(-0.1)), ("delta", one(0.0))]
     if kind == "parallel_output_feedback":
@@ -406,16 +421,6 @@ def test_bad_inputs_are_refused_naming_the_input_and_keep_tau_safe(name, kind, t
         with pytest.raises(InputError, match=f"'{port}'") as info:
             fn(**{**inp, port: value})
         np.testing.assert_allclose(info.value.kept["tau_safe"], expected_safe, rtol=1e-12)
-
-
-@pytest.mark.parametrize("kind", LAWS)
-def test_a_sample_time_over_dt_max_gives_a_negative_margin(kind, tasks, modules):
-    """dt > DT_MAX: margin < 0 (refused once the contract's condition check declares it)."""
-    name = "ur5_regulation"
-    fn = modules[name][kind]
-    inp = _valid(kind, tasks[name], name)
-    assert fn(**inp)["margin"].item() > 0
-    assert fn(**{**inp, "dt": one(2 * DT_MAX)})["margin"].item() < 0
 
 
 @pytest.mark.parametrize("kind", LAWS)

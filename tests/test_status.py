@@ -99,10 +99,12 @@ def function(task: str, fn: str) -> GeneratedFunction:
 def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndarray]]:
     """SAMPLES seeded input sets the function accepts (status OK, checked by
     test_valid_inputs_are_accepted): symmetric, spd and identity_plus_spd inputs SPD, positive
-    ones in [0.5, 2], the rest in [-1, 1]."""
+    ones in [0.5, 2], the rest in [-1, 1]; for a function with a ``condition`` output (a
+    precondition on the inputs, e.g. a gain region), each sample is redrawn until the C accepts
+    it."""
     rng = np.random.default_rng(seed)
     samples = []
-    for _ in range(SAMPLES):
+    while len(samples) < SAMPLES:
         values = {}
         for port in fn.inputs:
             if port.symmetric or port.spd or port.identity_plus_spd or "psd" in port.checks:
@@ -118,6 +120,9 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
         if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
             values["q"] = unit_pairs(fn.task, values["q"])
+        if (any("condition" in p["checks"] for p in fn.spec["outputs"])
+                and c_batch(fn.task, fn, [values])[0][0] == CODE["INVALID_INPUT"]):
+            continue
         samples.append(values)
     return samples
 
@@ -601,7 +606,11 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
-        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]]).all(), status
+        # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
+        conditioned = [CODE["INVALID_INPUT"]] if any(
+            "condition" in p["checks"] for p in fn.spec["outputs"]) else []
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned).all(), \
+            status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])

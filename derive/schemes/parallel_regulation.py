@@ -33,8 +33,10 @@ Gain conditions. The paper's conditions for (48) and (66) (P (59), Q (61) positi
 they are sufficient, not checkable on the inputs, and not checked. For (69), −V̇′ ≥ 0 with S (80)
 needs β k_D > k_P and α k_P (1 + k_F) > β k_D k_I whatever B and k are (the (ė, ė) and (v, v)
 entries of −(Hᵀ S + S H)/2); the full condition adds B-dependent inequalities, so these two are
-necessary for the paper's certificate, not sufficient for stability. The output ``margin`` is
-min(1 − dt/DT_MAX[, β k_D / k_P − 1, α k_P (1 + k_F) / (β k_D k_I) − 1]) (> 0 inside).
+necessary for the paper's certificate, not sufficient for stability. The output
+``gain_margin`` = min(β k_D / k_P − 1, α k_P (1 + k_F) / (β k_D k_I) − 1) carries the contract
+check ``condition``: outside (<= 0) the call returns INVALID_INPUT. dt has the check ``range``,
+[DT_RANGE[0], DT_MAX].
 
 Sampling: ι and θ̂ by forward Euler (the law at tick k uses z_k); the filters (68), (70) by their
 exact zero-order-hold discretisation a = exp(−α dt), under which −α φ + β Δf + K v = 0 holds at
@@ -52,6 +54,8 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from hybridgen.runtime.core.contract import DT_RANGE
+
 from ..errors import TaskError
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
@@ -65,7 +69,8 @@ M_TASK = 3
 GRAVITY_PARAMETERS = 4
 """θ per body (13): m, m c_x, m c_y, m c_z (joint frame; pinocchio toDynamicParameters()[:4])."""
 DT_MAX = 0.01
-"""s: the largest sample time accepted (100 Hz); the laws are continuous-time designs."""
+"""s: the largest sample time accepted (100 Hz), below the contract's DT_RANGE[1]: the laws
+are continuous-time designs and the forward-Euler ι, θ̂ lag the loop by one sample."""
 
 WORLD = "world"
 
@@ -145,8 +150,8 @@ PORT_F_D = Port("N", "f_d", "(48), 002", "desired force exerted BY the robot ON 
 PORT_F_MEAS = Port("N", "-f", "f = K (x - x_0), (14), 002", "measured contact force exerted BY "
                    "the environment ON the robot at the frame origin (= -f of (1)); the force "
                    "error is delta_f = f_d + f_meas", frame=WORLD)
-PORT_DT = Port("s", "dt", "ι_next = ι + dt Δf", f"sample time, 0 < dt <= {DT_MAX!r} (margin)",
-               checks=("positive",))
+PORT_DT = Port("s", "dt", "ι_next = ι + dt Δf", f"sample time, {DT_RANGE[0]!r} <= dt <= "
+               f"{DT_MAX!r}", checks=("range",), bounds=(DT_RANGE[0], DT_MAX))
 PORT_Q_DOT_UNUSED = Port("rad/s|m/s", "q̇", PORT_Q_DOT.equation, "joint velocity (nv): read by "
                          "tau_safe only, the law (69) does not use it")
 PORT_THETA = Port("kg, kg m per entry", "θ̂", "g = G θ, (13), 002", "gravity parameters, per "
@@ -166,10 +171,6 @@ PORT_TAU = Port("N m|N", "τ", "τ = J_Aᵀ u, (4), 002", "joint torque command"
 
 def _gain(symbol: str, unit: str, equation: str, what: str) -> Port:
     return Port(unit, symbol, equation, f"{what} (scalar, > 0)", checks=("positive",))
-
-
-def _margin_port(equation: str, rule: str) -> Port:
-    return Port("1", "", equation, f"gain and sample-time margin, > 0 inside: {rule}")
 
 
 @dataclass(frozen=True)
@@ -215,10 +216,6 @@ def _z_port(layout: str, equation: str) -> Port:
                 "(theta_hat)")
 
 
-def _dt_margin(dt: cs.SX) -> cs.SX:
-    return 1 - dt / DT_MAX
-
-
 def _pid_force(c: _Common, x: cs.SX, velocity: cs.SX, iota: cs.SX) -> tuple[cs.SX, cs.SX]:
     """(u − ĝ(x), Δf) of (48)/(69): k_P Δx − k_D v + f_d + k_F Δf + k_I ι."""
     delta_f = c.f_d + c.f_meas
@@ -245,7 +242,7 @@ def _task_outputs(sig: Signature, tp: TaskPoint, u_free: cs.SX, g_hat_q: cs.SX,
 
 def build_parallel_pid(task: Task) -> Derived:
     """parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I[, d_N], theta_hat)
-    -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, margin): (48),
+    -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio): (48),
 
         u = k_P Δx − k_D ẋ + ĝ(x) + f_d + k_F Δf + k_I ι,   ĝ = G θ̂ (13),   ι_next = ι + dt Δf,
 
@@ -263,13 +260,12 @@ def build_parallel_pid(task: Task) -> Derived:
     torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, g_hat_q, tau_N), PORT_TAU)
     sig.output("z_next", c.z + c.dt * delta_f, Port("N s", "ι", "(48), 002", "next state"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)
-    sig.output("margin", _dt_margin(c.dt), _margin_port("dt <= DT_MAX", "1 - dt/DT_MAX"))
     return sig.function()
 
 
 def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     """parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I
-    [, d_N], nu, delta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio, margin): (48) with
+    [, d_N], nu, delta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio): (48) with
     ĝ = G θ̂ and the adaptive law (66),
 
         θ̂̇ = −(1/ν) G(x)ᵀ (ẋ − δ (Δx + k_I k_P⁻¹ ι)),   G(x) = J̄ᵀ G(q),
@@ -297,7 +293,6 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
                Port("N s; kg, kg m", "(ι, θ̂)", "(48), (66), 002", "next state",
                     frame="iota: world; theta_hat: m c in each body's joint frame"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)
-    sig.output("margin", _dt_margin(c.dt), _margin_port("dt <= DT_MAX", "1 - dt/DT_MAX"))
     return sig.function()
 
 
@@ -316,7 +311,8 @@ def _of_layout(task: Task) -> str:
 
 def build_parallel_output_feedback(task: Task) -> Derived:
     """parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I[, d_N],
-    alpha, beta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio, v, k_phi, margin): (69),
+    alpha, beta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin):
+    (69),
 
         u = k_P Δx − k_D v + g(x) + f_d + k_F Δf + k_I ι − k_φ φ,   k_φ = k_D k_I / k_P (83),
 
@@ -351,11 +347,12 @@ def build_parallel_output_feedback(task: Task) -> Derived:
                             "beta s/(s + alpha) x", frame=WORLD))
     sig.output("k_phi", k_phi, Port("1", "k_φ", "(83), 002", "k_D k_I / k_P"))
     kFp = 1 + c.k_F
-    sig.output("margin", cs.fmin(_dt_margin(c.dt), cs.fmin(
-        beta * c.k_D / c.k_P - 1, alpha * c.k_P * kFp / (beta * c.k_D * c.k_I) - 1)),
-        _margin_port("(80), 002", "min(1 - dt/DT_MAX, beta k_D/k_P - 1, alpha k_P (1 + k_F)/"
-                     "(beta k_D k_I) - 1); the two gain terms are necessary for -dV'/dt >= 0 "
-                     "with S (80), not sufficient"))
+    sig.output("gain_margin", cs.fmin(beta * c.k_D / c.k_P - 1,
+                                      alpha * c.k_P * kFp / (beta * c.k_D * c.k_I) - 1),
+               Port("1", "", "(80), 002", "min(beta k_D/k_P - 1, alpha k_P (1 + k_F)/(beta k_D "
+                    "k_I) - 1), > 0 inside: necessary for -dV'/dt >= 0 with S (80) whatever B "
+                    "and k (the full condition also needs bounds on B: sufficient only); <= 0 "
+                    "-> STATUS_INVALID_INPUT", checks=("condition",)))
     return sig.function()
 
 

@@ -2477,7 +2477,7 @@ CASADI_SYMBOL_EXPORT int panda_regulation_dynamics_work_bytes(casadi_int *sz_arg
   return 0;
 }
 
-/* panda_regulation_parallel_pid:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,d_N,theta_hat[28])->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[3],u[3],x[3],delta_f[3],pivot_ratio,margin) */
+/* panda_regulation_parallel_pid:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,d_N,theta_hat[28])->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[3],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -5015,8 +5015,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a131*a064);
   a067=(a067+a048);
   if (res[3]!=0) res[3][1]=a067;
-  a067=(a131*a040);
-  a065=(a065+a067);
+  a131=(a131*a040);
+  a065=(a065+a131);
   if (res[3]!=0) res[3][2]=a065;
   a172=(a172*a071);
   a113=(a113*a072);
@@ -5126,11 +5126,6 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a179=casadi_fmin(a179,a120);
   a075=casadi_fmin(a075,a179);
   if (res[7]!=0) res[7][0]=a075;
-  a075=1.;
-  a179=1.0000000000000000e-02;
-  a131=(a131/a179);
-  a075=(a075-a131);
-  if (res[8]!=0) res[8][0]=a075;
   return 0;
 }
 
@@ -5154,7 +5149,7 @@ CASADI_SYMBOL_EXPORT void panda_regulation_parallel_pid_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int panda_regulation_parallel_pid_n_in(void) { return 13;}
 
-CASADI_SYMBOL_EXPORT casadi_int panda_regulation_parallel_pid_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int panda_regulation_parallel_pid_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real panda_regulation_parallel_pid_default_in(casadi_int i) {
   switch (i) {
@@ -5191,7 +5186,6 @@ CASADI_SYMBOL_EXPORT const char* panda_regulation_parallel_pid_name_out(casadi_i
     case 5: return "x";
     case 6: return "delta_f";
     case 7: return "pivot_ratio";
-    case 8: return "margin";
     default: return 0;
   }
 }
@@ -5225,14 +5219,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_regulation_parallel_pid_sparsity_ou
     case 5: return casadi_s5;
     case 6: return casadi_s5;
     case 7: return casadi_s6;
-    case 8: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 13;
-  if (sz_res) *sz_res = 9;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -5240,7 +5233,7 @@ CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_work(casadi_int *sz_arg, 
 
 CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -5617,7 +5610,7 @@ CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_safe_work_bytes(casadi_in
   return 0;
 }
 
-/* panda_regulation_parallel_pid_adaptive_gravity:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[31],dt,k_P,k_D,k_F,k_I,d_N,nu,delta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[31],u[3],x[3],delta_f[3],pivot_ratio,margin) */
+/* panda_regulation_parallel_pid_adaptive_gravity:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[31],dt,k_P,k_D,k_F,k_I,d_N,nu,delta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[31],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -9289,8 +9282,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032*a030);
   a109=(a109+a032);
   a109=(a109/a035);
-  a109=(a155*a109);
-  a127=(a127-a109);
+  a155=(a155*a109);
+  a127=(a127-a155);
   if (res[3]!=0) res[3][30]=a127;
   a196=(a196*a187);
   a137=(a137*a076);
@@ -9400,11 +9393,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a203=casadi_fmin(a203,a144);
   a130=casadi_fmin(a130,a203);
   if (res[7]!=0) res[7][0]=a130;
-  a130=1.;
-  a203=1.0000000000000000e-02;
-  a155=(a155/a203);
-  a130=(a130-a155);
-  if (res[8]!=0) res[8][0]=a130;
   return 0;
 }
 
@@ -9428,7 +9416,7 @@ CASADI_SYMBOL_EXPORT void panda_regulation_parallel_pid_adaptive_gravity_decref(
 
 CASADI_SYMBOL_EXPORT casadi_int panda_regulation_parallel_pid_adaptive_gravity_n_in(void) { return 14;}
 
-CASADI_SYMBOL_EXPORT casadi_int panda_regulation_parallel_pid_adaptive_gravity_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int panda_regulation_parallel_pid_adaptive_gravity_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real panda_regulation_parallel_pid_adaptive_gravity_default_in(casadi_int i) {
   switch (i) {
@@ -9466,7 +9454,6 @@ CASADI_SYMBOL_EXPORT const char* panda_regulation_parallel_pid_adaptive_gravity_
     case 5: return "x";
     case 6: return "delta_f";
     case 7: return "pivot_ratio";
-    case 8: return "margin";
     default: return 0;
   }
 }
@@ -9501,14 +9488,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* panda_regulation_parallel_pid_adaptive_gr
     case 5: return casadi_s5;
     case 6: return casadi_s5;
     case 7: return casadi_s6;
-    case 8: return casadi_s6;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_adaptive_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 14;
-  if (sz_res) *sz_res = 9;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -9516,7 +9502,7 @@ CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_adaptive_gravity_work(cas
 
 CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_adaptive_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 14*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -9893,7 +9879,7 @@ CASADI_SYMBOL_EXPORT int panda_regulation_parallel_pid_adaptive_gravity_safe_wor
   return 0;
 }
 
-/* panda_regulation_parallel_output_feedback:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[16],dt,k_P,k_D,k_F,k_I,d_N,alpha,beta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[16],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,margin) */
+/* panda_regulation_parallel_output_feedback:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[16],dt,k_P,k_D,k_F,k_I,d_N,alpha,beta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[16],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,gain_margin) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -11847,64 +11833,64 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065+a053);
   if (res[3]!=0) res[3][2]=a065;
   a065=arg[12]? arg[12][0] : 0;
-  a053=(a065*a143);
-  a053=(-a053);
-  a053=exp(a053);
+  a143=(a065*a143);
+  a143=(-a143);
+  a143=exp(a143);
   a058=(a058-a026);
-  a058=(a053*a058);
+  a058=(a143*a058);
   a058=(a026+a058);
   if (res[3]!=0) res[3][3]=a058;
   a048=(a048-a037);
-  a048=(a053*a048);
+  a048=(a143*a048);
   a048=(a037+a048);
   if (res[3]!=0) res[3][4]=a048;
   a109=(a109-a032);
-  a109=(a053*a109);
+  a109=(a143*a109);
   a109=(a032+a109);
   if (res[3]!=0) res[3][5]=a109;
-  a062=(a053*a062);
+  a062=(a143*a062);
   a109=(a047/a065);
   a048=1.;
-  a058=(a048-a053);
+  a058=(a048-a143);
   a109=(a109*a058);
   a058=(a109*a060);
   a062=(a062+a058);
   if (res[3]!=0) res[3][6]=a062;
-  a055=(a053*a055);
+  a055=(a143*a055);
   a062=(a109*a050);
   a055=(a055+a062);
   if (res[3]!=0) res[3][7]=a055;
-  a071=(a053*a071);
+  a071=(a143*a071);
   a109=(a109*a137);
   a071=(a071+a109);
   if (res[3]!=0) res[3][8]=a071;
   a090=(a090-a001);
-  a090=(a053*a090);
+  a090=(a143*a090);
   a001=(a001+a090);
   if (res[3]!=0) res[3][9]=a001;
   a016=(a016-a003);
-  a016=(a053*a016);
+  a016=(a143*a016);
   a003=(a003+a016);
   if (res[3]!=0) res[3][10]=a003;
   a093=(a093-a006);
-  a093=(a053*a093);
+  a093=(a143*a093);
   a006=(a006+a093);
   if (res[3]!=0) res[3][11]=a006;
   a097=(a097-a017);
-  a097=(a053*a097);
+  a097=(a143*a097);
   a017=(a017+a097);
   if (res[3]!=0) res[3][12]=a017;
   a140=(a140-a024);
-  a140=(a053*a140);
+  a140=(a143*a140);
   a024=(a024+a140);
   if (res[3]!=0) res[3][13]=a024;
   a142=(a142-a028);
-  a142=(a053*a142);
+  a142=(a143*a142);
   a028=(a028+a142);
   if (res[3]!=0) res[3][14]=a028;
   a144=(a144-a076);
-  a053=(a053*a144);
-  a076=(a076+a053);
+  a143=(a143*a144);
+  a076=(a076+a143);
   if (res[3]!=0) res[3][15]=a076;
   a147=(a147*a083);
   a146=(a146*a064);
@@ -12018,9 +12004,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[8]!=0) res[8][1]=a049;
   if (res[8]!=0) res[8][2]=a135;
   if (res[9]!=0) res[9][0]=a054;
-  a054=1.0000000000000000e-02;
-  a143=(a143/a054);
-  a143=(a048-a143);
   a047=(a047*a046);
   a046=(a047/a034);
   a046=(a046-a048);
@@ -12031,8 +12014,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065/a047);
   a065=(a065-a048);
   a046=casadi_fmin(a046,a065);
-  a143=casadi_fmin(a143,a046);
-  if (res[10]!=0) res[10][0]=a143;
+  if (res[10]!=0) res[10][0]=a046;
   return 0;
 }
 
@@ -12096,7 +12078,7 @@ CASADI_SYMBOL_EXPORT const char* panda_regulation_parallel_output_feedback_name_
     case 7: return "pivot_ratio";
     case 8: return "v";
     case 9: return "k_phi";
-    case 10: return "margin";
+    case 10: return "gain_margin";
     default: return 0;
   }
 }
@@ -12832,10 +12814,31 @@ static int panda_regulation_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_regulation_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_regulation_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int panda_regulation_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int panda_regulation_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -12909,6 +12912,12 @@ int panda_regulation_dynamics_eval(const panda_regulation_dynamics_in* in, panda
   if (!out) return PANDA_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regulation_dynamics_zero(out); return PANDA_REGULATION_STATUS_NULL_POINTER; }
   if (!panda_regulation_finite(in->q, 7) || !panda_regulation_finite(in->q_dot, 7)) { panda_regulation_dynamics_zero(out); return PANDA_REGULATION_STATUS_NONFINITE_INPUT; }
+  if (panda_regulation_tiny(in->q, 7) || panda_regulation_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_regulation_flush(work->flushed.q, 7);
+    panda_regulation_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -12960,7 +12969,6 @@ static void panda_regulation_parallel_pid_zero(panda_regulation_parallel_pid_out
   for (k = 0; k < 3; ++k) out->x[k] = 0;
   for (k = 0; k < 3; ++k) out->delta_f[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
 }
 
 /* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
@@ -12997,7 +13005,24 @@ int panda_regulation_parallel_pid_eval(const panda_regulation_parallel_pid_in* i
   if (!out) return PANDA_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regulation_parallel_pid_zero(out); return PANDA_REGULATION_STATUS_NULL_POINTER; }
   if (!panda_regulation_finite(in->q, 7) || !panda_regulation_finite(in->q_dot, 7) || !panda_regulation_finite(in->x_d, 3) || !panda_regulation_finite(in->f_d, 3) || !panda_regulation_finite(in->f_meas, 3) || !panda_regulation_finite(in->z, 3) || !panda_regulation_finite(in->dt, 1) || !panda_regulation_finite(in->k_P, 1) || !panda_regulation_finite(in->k_D, 1) || !panda_regulation_finite(in->k_F, 1) || !panda_regulation_finite(in->k_I, 1) || !panda_regulation_finite(in->d_N, 1) || !panda_regulation_finite(in->theta_hat, 28)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_INPUT);
-  if (!panda_regulation_positive(in->dt, 1)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
+  if (panda_regulation_tiny(in->q, 7) || panda_regulation_tiny(in->q_dot, 7) || panda_regulation_tiny(in->x_d, 3) || panda_regulation_tiny(in->f_d, 3) || panda_regulation_tiny(in->f_meas, 3) || panda_regulation_tiny(in->z, 3) || panda_regulation_tiny(in->dt, 1) || panda_regulation_tiny(in->k_P, 1) || panda_regulation_tiny(in->k_D, 1) || panda_regulation_tiny(in->k_F, 1) || panda_regulation_tiny(in->k_I, 1) || panda_regulation_tiny(in->d_N, 1) || panda_regulation_tiny(in->theta_hat, 28)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_regulation_flush(work->flushed.q, 7);
+    panda_regulation_flush(work->flushed.q_dot, 7);
+    panda_regulation_flush(work->flushed.x_d, 3);
+    panda_regulation_flush(work->flushed.f_d, 3);
+    panda_regulation_flush(work->flushed.f_meas, 3);
+    panda_regulation_flush(work->flushed.z, 3);
+    panda_regulation_flush(work->flushed.dt, 1);
+    panda_regulation_flush(work->flushed.k_P, 1);
+    panda_regulation_flush(work->flushed.k_D, 1);
+    panda_regulation_flush(work->flushed.k_F, 1);
+    panda_regulation_flush(work->flushed.k_I, 1);
+    panda_regulation_flush(work->flushed.d_N, 1);
+    panda_regulation_flush(work->flushed.theta_hat, 28);
+    in = &work->flushed;
+  }
+  if (!panda_regulation_in_range(in->dt, 1, 1e-06, 0.01)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_P, 1)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_D, 1)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_F, 1)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
@@ -13024,10 +13049,9 @@ int panda_regulation_parallel_pid_eval(const panda_regulation_parallel_pid_in* i
   work->res[5] = out->x;
   work->res[6] = out->delta_f;
   work->res[7] = out->pivot_ratio;
-  work->res[8] = out->margin;
   if (panda_regulation_parallel_pid(work->arg, work->res, work->iw, work->w, 0)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_regulation_finite(out->tau, 7) || !panda_regulation_finite(out->tau_unsaturated, 7) || !panda_regulation_finite(out->tau_safe, 7) || !panda_regulation_finite(out->z_next, 3) || !panda_regulation_finite(out->u, 3) || !panda_regulation_finite(out->x, 3) || !panda_regulation_finite(out->delta_f, 3) || !panda_regulation_finite(out->pivot_ratio, 1) || !panda_regulation_finite(out->margin, 1)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_OUTPUT);
+  if (!panda_regulation_finite(out->tau, 7) || !panda_regulation_finite(out->tau_unsaturated, 7) || !panda_regulation_finite(out->tau_safe, 7) || !panda_regulation_finite(out->z_next, 3) || !panda_regulation_finite(out->u, 3) || !panda_regulation_finite(out->x, 3) || !panda_regulation_finite(out->delta_f, 3) || !panda_regulation_finite(out->pivot_ratio, 1)) return panda_regulation_parallel_pid_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_REGULATION_STATUS_NEAR_SINGULAR) status = PANDA_REGULATION_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -13084,7 +13108,6 @@ static void panda_regulation_parallel_pid_adaptive_gravity_zero(panda_regulation
   for (k = 0; k < 3; ++k) out->x[k] = 0;
   for (k = 0; k < 3; ++k) out->delta_f[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
 }
 
 /* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
@@ -13121,7 +13144,25 @@ int panda_regulation_parallel_pid_adaptive_gravity_eval(const panda_regulation_p
   if (!out) return PANDA_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regulation_parallel_pid_adaptive_gravity_zero(out); return PANDA_REGULATION_STATUS_NULL_POINTER; }
   if (!panda_regulation_finite(in->q, 7) || !panda_regulation_finite(in->q_dot, 7) || !panda_regulation_finite(in->x_d, 3) || !panda_regulation_finite(in->f_d, 3) || !panda_regulation_finite(in->f_meas, 3) || !panda_regulation_finite(in->z, 31) || !panda_regulation_finite(in->dt, 1) || !panda_regulation_finite(in->k_P, 1) || !panda_regulation_finite(in->k_D, 1) || !panda_regulation_finite(in->k_F, 1) || !panda_regulation_finite(in->k_I, 1) || !panda_regulation_finite(in->d_N, 1) || !panda_regulation_finite(in->nu, 1) || !panda_regulation_finite(in->delta, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_INPUT);
-  if (!panda_regulation_positive(in->dt, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
+  if (panda_regulation_tiny(in->q, 7) || panda_regulation_tiny(in->q_dot, 7) || panda_regulation_tiny(in->x_d, 3) || panda_regulation_tiny(in->f_d, 3) || panda_regulation_tiny(in->f_meas, 3) || panda_regulation_tiny(in->z, 31) || panda_regulation_tiny(in->dt, 1) || panda_regulation_tiny(in->k_P, 1) || panda_regulation_tiny(in->k_D, 1) || panda_regulation_tiny(in->k_F, 1) || panda_regulation_tiny(in->k_I, 1) || panda_regulation_tiny(in->d_N, 1) || panda_regulation_tiny(in->nu, 1) || panda_regulation_tiny(in->delta, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_regulation_flush(work->flushed.q, 7);
+    panda_regulation_flush(work->flushed.q_dot, 7);
+    panda_regulation_flush(work->flushed.x_d, 3);
+    panda_regulation_flush(work->flushed.f_d, 3);
+    panda_regulation_flush(work->flushed.f_meas, 3);
+    panda_regulation_flush(work->flushed.z, 31);
+    panda_regulation_flush(work->flushed.dt, 1);
+    panda_regulation_flush(work->flushed.k_P, 1);
+    panda_regulation_flush(work->flushed.k_D, 1);
+    panda_regulation_flush(work->flushed.k_F, 1);
+    panda_regulation_flush(work->flushed.k_I, 1);
+    panda_regulation_flush(work->flushed.d_N, 1);
+    panda_regulation_flush(work->flushed.nu, 1);
+    panda_regulation_flush(work->flushed.delta, 1);
+    in = &work->flushed;
+  }
+  if (!panda_regulation_in_range(in->dt, 1, 1e-06, 0.01)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_P, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_D, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_F, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
@@ -13151,10 +13192,9 @@ int panda_regulation_parallel_pid_adaptive_gravity_eval(const panda_regulation_p
   work->res[5] = out->x;
   work->res[6] = out->delta_f;
   work->res[7] = out->pivot_ratio;
-  work->res[8] = out->margin;
   if (panda_regulation_parallel_pid_adaptive_gravity(work->arg, work->res, work->iw, work->w, 0)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_regulation_finite(out->tau, 7) || !panda_regulation_finite(out->tau_unsaturated, 7) || !panda_regulation_finite(out->tau_safe, 7) || !panda_regulation_finite(out->z_next, 31) || !panda_regulation_finite(out->u, 3) || !panda_regulation_finite(out->x, 3) || !panda_regulation_finite(out->delta_f, 3) || !panda_regulation_finite(out->pivot_ratio, 1) || !panda_regulation_finite(out->margin, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_OUTPUT);
+  if (!panda_regulation_finite(out->tau, 7) || !panda_regulation_finite(out->tau_unsaturated, 7) || !panda_regulation_finite(out->tau_safe, 7) || !panda_regulation_finite(out->z_next, 31) || !panda_regulation_finite(out->u, 3) || !panda_regulation_finite(out->x, 3) || !panda_regulation_finite(out->delta_f, 3) || !panda_regulation_finite(out->pivot_ratio, 1)) return panda_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_REGULATION_STATUS_NEAR_SINGULAR) status = PANDA_REGULATION_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -13213,7 +13253,7 @@ static void panda_regulation_parallel_output_feedback_zero(panda_regulation_para
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
   for (k = 0; k < 3; ++k) out->v[k] = 0;
   for (k = 0; k < 1; ++k) out->k_phi[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
+  for (k = 0; k < 1; ++k) out->gain_margin[k] = 0;
 }
 
 /* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
@@ -13250,7 +13290,25 @@ int panda_regulation_parallel_output_feedback_eval(const panda_regulation_parall
   if (!out) return PANDA_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regulation_parallel_output_feedback_zero(out); return PANDA_REGULATION_STATUS_NULL_POINTER; }
   if (!panda_regulation_finite(in->q, 7) || !panda_regulation_finite(in->q_dot, 7) || !panda_regulation_finite(in->x_d, 3) || !panda_regulation_finite(in->f_d, 3) || !panda_regulation_finite(in->f_meas, 3) || !panda_regulation_finite(in->z, 16) || !panda_regulation_finite(in->dt, 1) || !panda_regulation_finite(in->k_P, 1) || !panda_regulation_finite(in->k_D, 1) || !panda_regulation_finite(in->k_F, 1) || !panda_regulation_finite(in->k_I, 1) || !panda_regulation_finite(in->d_N, 1) || !panda_regulation_finite(in->alpha, 1) || !panda_regulation_finite(in->beta, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_INPUT);
-  if (!panda_regulation_positive(in->dt, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
+  if (panda_regulation_tiny(in->q, 7) || panda_regulation_tiny(in->q_dot, 7) || panda_regulation_tiny(in->x_d, 3) || panda_regulation_tiny(in->f_d, 3) || panda_regulation_tiny(in->f_meas, 3) || panda_regulation_tiny(in->z, 16) || panda_regulation_tiny(in->dt, 1) || panda_regulation_tiny(in->k_P, 1) || panda_regulation_tiny(in->k_D, 1) || panda_regulation_tiny(in->k_F, 1) || panda_regulation_tiny(in->k_I, 1) || panda_regulation_tiny(in->d_N, 1) || panda_regulation_tiny(in->alpha, 1) || panda_regulation_tiny(in->beta, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_regulation_flush(work->flushed.q, 7);
+    panda_regulation_flush(work->flushed.q_dot, 7);
+    panda_regulation_flush(work->flushed.x_d, 3);
+    panda_regulation_flush(work->flushed.f_d, 3);
+    panda_regulation_flush(work->flushed.f_meas, 3);
+    panda_regulation_flush(work->flushed.z, 16);
+    panda_regulation_flush(work->flushed.dt, 1);
+    panda_regulation_flush(work->flushed.k_P, 1);
+    panda_regulation_flush(work->flushed.k_D, 1);
+    panda_regulation_flush(work->flushed.k_F, 1);
+    panda_regulation_flush(work->flushed.k_I, 1);
+    panda_regulation_flush(work->flushed.d_N, 1);
+    panda_regulation_flush(work->flushed.alpha, 1);
+    panda_regulation_flush(work->flushed.beta, 1);
+    in = &work->flushed;
+  }
+  if (!panda_regulation_in_range(in->dt, 1, 1e-06, 0.01)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_P, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_D, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
   if (!panda_regulation_positive(in->k_F, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);
@@ -13282,10 +13340,11 @@ int panda_regulation_parallel_output_feedback_eval(const panda_regulation_parall
   work->res[7] = out->pivot_ratio;
   work->res[8] = out->v;
   work->res[9] = out->k_phi;
-  work->res[10] = out->margin;
+  work->res[10] = out->gain_margin;
   if (panda_regulation_parallel_output_feedback(work->arg, work->res, work->iw, work->w, 0)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_EVAL_FAILED);
+  if (!(out->gain_margin[0] > 0)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_regulation_finite(out->tau, 7) || !panda_regulation_finite(out->tau_unsaturated, 7) || !panda_regulation_finite(out->tau_safe, 7) || !panda_regulation_finite(out->z_next, 16) || !panda_regulation_finite(out->u, 3) || !panda_regulation_finite(out->x, 3) || !panda_regulation_finite(out->delta_f, 3) || !panda_regulation_finite(out->pivot_ratio, 1) || !panda_regulation_finite(out->v, 3) || !panda_regulation_finite(out->k_phi, 1) || !panda_regulation_finite(out->margin, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_OUTPUT);
+  if (!panda_regulation_finite(out->tau, 7) || !panda_regulation_finite(out->tau_unsaturated, 7) || !panda_regulation_finite(out->tau_safe, 7) || !panda_regulation_finite(out->z_next, 16) || !panda_regulation_finite(out->u, 3) || !panda_regulation_finite(out->x, 3) || !panda_regulation_finite(out->delta_f, 3) || !panda_regulation_finite(out->pivot_ratio, 1) || !panda_regulation_finite(out->v, 3) || !panda_regulation_finite(out->k_phi, 1) || !panda_regulation_finite(out->gain_margin, 1)) return panda_regulation_parallel_output_feedback_refuse(in, out, work, PANDA_REGULATION_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_REGULATION_STATUS_NEAR_SINGULAR) status = PANDA_REGULATION_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -13341,6 +13400,15 @@ int panda_regulation_parallel_output_feedback_init_eval(const panda_regulation_p
   if (!out) return PANDA_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regulation_parallel_output_feedback_init_zero(out); return PANDA_REGULATION_STATUS_NULL_POINTER; }
   if (!panda_regulation_finite(in->q, 7) || !panda_regulation_finite(in->f_d, 3) || !panda_regulation_finite(in->f_meas, 3) || !panda_regulation_finite(in->alpha, 1) || !panda_regulation_finite(in->beta, 1)) { panda_regulation_parallel_output_feedback_init_zero(out); return PANDA_REGULATION_STATUS_NONFINITE_INPUT; }
+  if (panda_regulation_tiny(in->q, 7) || panda_regulation_tiny(in->f_d, 3) || panda_regulation_tiny(in->f_meas, 3) || panda_regulation_tiny(in->alpha, 1) || panda_regulation_tiny(in->beta, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_regulation_flush(work->flushed.q, 7);
+    panda_regulation_flush(work->flushed.f_d, 3);
+    panda_regulation_flush(work->flushed.f_meas, 3);
+    panda_regulation_flush(work->flushed.alpha, 1);
+    panda_regulation_flush(work->flushed.beta, 1);
+    in = &work->flushed;
+  }
   if (!panda_regulation_positive(in->alpha, 1)) { panda_regulation_parallel_output_feedback_init_zero(out); return PANDA_REGULATION_STATUS_INVALID_INPUT; }
   if (!panda_regulation_positive(in->beta, 1)) { panda_regulation_parallel_output_feedback_init_zero(out); return PANDA_REGULATION_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;

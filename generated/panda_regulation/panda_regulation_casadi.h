@@ -62,7 +62,7 @@ const casadi_int* panda_regulation_parallel_pid_sparsity_out(casadi_int i);
 int panda_regulation_parallel_pid_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_regulation_parallel_pid_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_regulation_parallel_pid_SZ_ARG 13
-#define panda_regulation_parallel_pid_SZ_RES 9
+#define panda_regulation_parallel_pid_SZ_RES 8
 #define panda_regulation_parallel_pid_SZ_IW 0
 #define panda_regulation_parallel_pid_SZ_W 0
 int panda_regulation_parallel_pid_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -98,7 +98,7 @@ const casadi_int* panda_regulation_parallel_pid_adaptive_gravity_sparsity_out(ca
 int panda_regulation_parallel_pid_adaptive_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_regulation_parallel_pid_adaptive_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_regulation_parallel_pid_adaptive_gravity_SZ_ARG 14
-#define panda_regulation_parallel_pid_adaptive_gravity_SZ_RES 9
+#define panda_regulation_parallel_pid_adaptive_gravity_SZ_RES 8
 #define panda_regulation_parallel_pid_adaptive_gravity_SZ_IW 0
 #define panda_regulation_parallel_pid_adaptive_gravity_SZ_W 0
 int panda_regulation_parallel_pid_adaptive_gravity_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

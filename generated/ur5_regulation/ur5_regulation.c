@@ -904,7 +904,7 @@ CASADI_SYMBOL_EXPORT int ur5_regulation_dynamics_work_bytes(casadi_int *sz_arg, 
   return 0;
 }
 
-/* ur5_regulation_parallel_pid:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,theta_hat[12])->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[3],u[3],x[3],delta_f[3],pivot_ratio,margin) */
+/* ur5_regulation_parallel_pid:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,theta_hat[12])->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[3],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -1216,56 +1216,56 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a02*a17);
   a30=(a30+a34);
   if (res[3]!=0) res[3][1]=a30;
-  a30=(a02*a22);
-  a28=(a28+a30);
+  a02=(a02*a22);
+  a28=(a28+a02);
   if (res[3]!=0) res[3][2]=a28;
   a28=(a24*a29);
-  a30=(a20*a39);
-  a28=(a28-a30);
-  a30=(a18*a36);
-  a28=(a28-a30);
-  a30=casadi_sq(a20);
-  a34=casadi_sq(a24);
-  a30=(a30+a34);
-  a34=casadi_sq(a18);
-  a30=(a30+a34);
-  a34=1.0000000000000000e-300;
-  a00=casadi_fmax(a30,a34);
-  a00=sqrt(a00);
-  a28=(a28/a00);
-  a27=(a13*a24);
-  a40=(a09*a20);
-  a27=(a27-a40);
-  a40=(a06*a18);
-  a27=(a27+a40);
-  a27=(a27/a00);
+  a02=(a20*a39);
+  a28=(a28-a02);
+  a02=(a18*a36);
+  a28=(a28-a02);
+  a02=casadi_sq(a20);
+  a30=casadi_sq(a24);
+  a02=(a02+a30);
+  a30=casadi_sq(a18);
+  a02=(a02+a30);
+  a30=1.0000000000000000e-300;
+  a34=casadi_fmax(a02,a30);
+  a34=sqrt(a34);
+  a28=(a28/a34);
+  a00=(a13*a24);
+  a27=(a09*a20);
+  a00=(a00-a27);
+  a27=(a06*a18);
+  a00=(a00+a27);
+  a00=(a00/a34);
   a39=(a09*a39);
-  a40=(a13*a29);
-  a39=(a39+a40);
-  a40=(a06*a36);
-  a39=(a39-a40);
-  a40=(a27*a28);
-  a39=(a39-a40);
-  a40=casadi_sq(a09);
-  a26=casadi_sq(a13);
-  a40=(a40+a26);
-  a26=casadi_sq(a06);
-  a40=(a40+a26);
-  a26=casadi_sq(a27);
-  a26=(a40-a26);
-  a04=casadi_fmax(a26,a34);
-  a04=sqrt(a04);
-  a39=(a39/a04);
+  a27=(a13*a29);
+  a39=(a39+a27);
+  a27=(a06*a36);
+  a39=(a39-a27);
+  a27=(a00*a28);
+  a39=(a39-a27);
+  a27=casadi_sq(a09);
+  a40=casadi_sq(a13);
+  a27=(a27+a40);
+  a40=casadi_sq(a06);
+  a27=(a27+a40);
+  a40=casadi_sq(a00);
+  a40=(a27-a40);
+  a26=casadi_fmax(a40,a30);
+  a26=sqrt(a26);
+  a39=(a39/a26);
   a24=(a19*a24);
   a18=(a01*a18);
   a24=(a24+a18);
-  a24=(a24/a00);
-  a18=(a24*a27);
+  a24=(a24/a34);
+  a18=(a24*a00);
   a13=(a19*a13);
   a06=(a01*a06);
   a13=(a13+a06);
   a18=(a18-a13);
-  a18=(a18/a04);
+  a18=(a18/a26);
   a36=(a01*a36);
   a29=(a19*a29);
   a36=(a36-a29);
@@ -1280,18 +1280,18 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=casadi_sq(a18);
   a01=(a01+a29);
   a01=(a19-a01);
-  a29=casadi_fmax(a01,a34);
+  a29=casadi_fmax(a01,a30);
   a29=sqrt(a29);
   a36=(a36/a29);
   a36=(a36/a29);
   a18=(a18*a36);
   a39=(a39-a18);
-  a39=(a39/a04);
-  a27=(a27*a39);
+  a39=(a39/a26);
+  a00=(a00*a39);
   a24=(a24*a36);
-  a27=(a27-a24);
-  a28=(a28-a27);
-  a28=(a28/a00);
+  a00=(a00-a24);
+  a28=(a28-a00);
+  a28=(a28/a34);
   a32=(a32+a28);
   if (res[4]!=0) res[4][0]=a32;
   a08=(a08+a39);
@@ -1304,23 +1304,18 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[6]!=0) res[6][0]=a33;
   if (res[6]!=0) res[6][1]=a17;
   if (res[6]!=0) res[6][2]=a22;
-  a22=casadi_fabs(a30);
-  a40=casadi_fabs(a40);
-  a22=casadi_fmax(a22,a40);
+  a22=casadi_fabs(a02);
+  a27=casadi_fabs(a27);
+  a22=casadi_fmax(a22,a27);
   a19=casadi_fabs(a19);
   a22=casadi_fmax(a22,a19);
-  a22=casadi_fmax(a22,a34);
-  a30=(a30/a22);
-  a26=(a26/a22);
-  a30=casadi_fmin(a30,a26);
+  a22=casadi_fmax(a22,a30);
+  a02=(a02/a22);
+  a40=(a40/a22);
+  a02=casadi_fmin(a02,a40);
   a01=(a01/a22);
-  a30=casadi_fmin(a30,a01);
-  if (res[7]!=0) res[7][0]=a30;
-  a30=1.;
-  a01=1.0000000000000000e-02;
-  a02=(a02/a01);
-  a30=(a30-a02);
-  if (res[8]!=0) res[8][0]=a30;
+  a02=casadi_fmin(a02,a01);
+  if (res[7]!=0) res[7][0]=a02;
   return 0;
 }
 
@@ -1344,7 +1339,7 @@ CASADI_SYMBOL_EXPORT void ur5_regulation_parallel_pid_decref(void) {
 
 CASADI_SYMBOL_EXPORT casadi_int ur5_regulation_parallel_pid_n_in(void) { return 12;}
 
-CASADI_SYMBOL_EXPORT casadi_int ur5_regulation_parallel_pid_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int ur5_regulation_parallel_pid_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real ur5_regulation_parallel_pid_default_in(casadi_int i) {
   switch (i) {
@@ -1380,7 +1375,6 @@ CASADI_SYMBOL_EXPORT const char* ur5_regulation_parallel_pid_name_out(casadi_int
     case 5: return "x";
     case 6: return "delta_f";
     case 7: return "pivot_ratio";
-    case 8: return "margin";
     default: return 0;
   }
 }
@@ -1413,14 +1407,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_regulation_parallel_pid_sparsity_out(
     case 5: return casadi_s0;
     case 6: return casadi_s0;
     case 7: return casadi_s5;
-    case 8: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12;
-  if (sz_res) *sz_res = 9;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -1428,7 +1421,7 @@ CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_work(casadi_int *sz_arg, ca
 
 CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 12*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -1601,7 +1594,7 @@ CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_safe_work_bytes(casadi_int 
   return 0;
 }
 
-/* ur5_regulation_parallel_pid_adaptive_gravity:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[15],dt,k_P,k_D,k_F,k_I,nu,delta)->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[15],u[3],x[3],delta_f[3],pivot_ratio,margin) */
+/* ur5_regulation_parallel_pid_adaptive_gravity:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[15],dt,k_P,k_D,k_F,k_I,nu,delta)->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[15],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2230,8 +2223,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a50=(a50*a54);
   a24=(a24-a50);
   a24=(a24/a14);
-  a24=(a62*a24);
-  a58=(a58-a24);
+  a62=(a62*a24);
+  a58=(a58-a62);
   if (res[3]!=0) res[3][14]=a58;
   a25=(a25*a16);
   a58=(a20*a45);
@@ -2288,11 +2281,6 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15/a21);
   a33=casadi_fmin(a33,a15);
   if (res[7]!=0) res[7][0]=a33;
-  a33=1.;
-  a15=1.0000000000000000e-02;
-  a62=(a62/a15);
-  a33=(a33-a62);
-  if (res[8]!=0) res[8][0]=a33;
   return 0;
 }
 
@@ -2316,7 +2304,7 @@ CASADI_SYMBOL_EXPORT void ur5_regulation_parallel_pid_adaptive_gravity_decref(vo
 
 CASADI_SYMBOL_EXPORT casadi_int ur5_regulation_parallel_pid_adaptive_gravity_n_in(void) { return 13;}
 
-CASADI_SYMBOL_EXPORT casadi_int ur5_regulation_parallel_pid_adaptive_gravity_n_out(void) { return 9;}
+CASADI_SYMBOL_EXPORT casadi_int ur5_regulation_parallel_pid_adaptive_gravity_n_out(void) { return 8;}
 
 CASADI_SYMBOL_EXPORT casadi_real ur5_regulation_parallel_pid_adaptive_gravity_default_in(casadi_int i) {
   switch (i) {
@@ -2353,7 +2341,6 @@ CASADI_SYMBOL_EXPORT const char* ur5_regulation_parallel_pid_adaptive_gravity_na
     case 5: return "x";
     case 6: return "delta_f";
     case 7: return "pivot_ratio";
-    case 8: return "margin";
     default: return 0;
   }
 }
@@ -2387,14 +2374,13 @@ CASADI_SYMBOL_EXPORT const casadi_int* ur5_regulation_parallel_pid_adaptive_grav
     case 5: return casadi_s0;
     case 6: return casadi_s0;
     case 7: return casadi_s5;
-    case 8: return casadi_s5;
     default: return 0;
   }
 }
 
 CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_adaptive_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 13;
-  if (sz_res) *sz_res = 9;
+  if (sz_res) *sz_res = 8;
   if (sz_iw) *sz_iw = 0;
   if (sz_w) *sz_w = 0;
   return 0;
@@ -2402,7 +2388,7 @@ CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_adaptive_gravity_work(casad
 
 CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_adaptive_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 13*sizeof(const casadi_real*);
-  if (sz_res) *sz_res = 9*sizeof(casadi_real*);
+  if (sz_res) *sz_res = 8*sizeof(casadi_real*);
   if (sz_iw) *sz_iw = 0*sizeof(casadi_int);
   if (sz_w) *sz_w = 0*sizeof(casadi_real);
   return 0;
@@ -2575,7 +2561,7 @@ CASADI_SYMBOL_EXPORT int ur5_regulation_parallel_pid_adaptive_gravity_safe_work_
   return 0;
 }
 
-/* ur5_regulation_parallel_output_feedback:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[9],dt,k_P,k_D,k_F,k_I,alpha,beta)->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[9],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,margin) */
+/* ur5_regulation_parallel_output_feedback:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[9],dt,k_P,k_D,k_F,k_I,alpha,beta)->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[9],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,gain_margin) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
@@ -2837,42 +2823,42 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=(a38+a28);
   if (res[3]!=0) res[3][2]=a38;
   a38=arg[11]? arg[11][0] : 0;
-  a28=(a38*a04);
-  a28=(-a28);
-  a28=exp(a28);
+  a04=(a38*a04);
+  a04=(-a04);
+  a04=exp(a04);
   a33=(a33-a09);
-  a33=(a28*a33);
+  a33=(a04*a33);
   a33=(a09+a33);
   if (res[3]!=0) res[3][3]=a33;
   a17=(a17-a20);
-  a17=(a28*a17);
+  a17=(a04*a17);
   a17=(a20+a17);
   if (res[3]!=0) res[3][4]=a17;
   a03=(a03-a10);
-  a03=(a28*a03);
+  a03=(a04*a03);
   a03=(a10+a03);
   if (res[3]!=0) res[3][5]=a03;
-  a37=(a28*a37);
+  a37=(a04*a37);
   a03=(a21/a38);
   a17=1.;
-  a33=(a17-a28);
+  a33=(a17-a04);
   a03=(a03*a33);
   a33=(a03*a35);
   a37=(a37+a33);
   if (res[3]!=0) res[3][6]=a37;
-  a30=(a28*a30);
+  a30=(a04*a30);
   a37=(a03*a25);
   a30=(a30+a37);
   if (res[3]!=0) res[3][7]=a30;
-  a28=(a28*a06);
+  a04=(a04*a06);
   a03=(a03*a07);
-  a28=(a28+a03);
-  if (res[3]!=0) res[3][8]=a28;
-  a28=(a13*a00);
+  a04=(a04+a03);
+  if (res[3]!=0) res[3][8]=a04;
+  a04=(a13*a00);
   a03=(a20*a42);
-  a28=(a28-a03);
+  a04=(a04-a03);
   a03=(a40*a44);
-  a28=(a28-a03);
+  a04=(a04-a03);
   a03=casadi_sq(a20);
   a06=casadi_sq(a13);
   a03=(a03+a06);
@@ -2881,7 +2867,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=1.0000000000000000e-300;
   a30=casadi_fmax(a03,a06);
   a30=sqrt(a30);
-  a28=(a28/a30);
+  a04=(a04/a30);
   a37=(a11*a13);
   a33=(a09*a20);
   a37=(a37-a33);
@@ -2893,18 +2879,18 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a42=(a42+a33);
   a33=(a18*a44);
   a42=(a42-a33);
-  a33=(a37*a28);
+  a33=(a37*a04);
   a42=(a42-a33);
   a33=casadi_sq(a09);
-  a36=casadi_sq(a11);
-  a33=(a33+a36);
-  a36=casadi_sq(a18);
-  a33=(a33+a36);
-  a36=casadi_sq(a37);
-  a36=(a33-a36);
-  a15=casadi_fmax(a36,a06);
-  a15=sqrt(a15);
-  a42=(a42/a15);
+  a28=casadi_sq(a11);
+  a33=(a33+a28);
+  a28=casadi_sq(a18);
+  a33=(a33+a28);
+  a28=casadi_sq(a37);
+  a28=(a33-a28);
+  a36=casadi_fmax(a28,a06);
+  a36=sqrt(a36);
+  a42=(a42/a36);
   a13=(a19*a13);
   a40=(a01*a40);
   a13=(a13+a40);
@@ -2914,12 +2900,12 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a01*a18);
   a11=(a11+a18);
   a40=(a40-a11);
-  a40=(a40/a15);
+  a40=(a40/a36);
   a44=(a01*a44);
   a00=(a19*a00);
   a44=(a44-a00);
   a00=(a40*a42);
-  a11=(a13*a28);
+  a11=(a13*a04);
   a00=(a00-a11);
   a44=(a44-a00);
   a19=casadi_sq(a19);
@@ -2935,13 +2921,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a44=(a44/a00);
   a40=(a40*a44);
   a42=(a42-a40);
-  a42=(a42/a15);
+  a42=(a42/a36);
   a37=(a37*a42);
   a13=(a13*a44);
   a37=(a37-a13);
-  a28=(a28-a37);
-  a28=(a28/a30);
-  a32=(a32+a28);
+  a04=(a04-a37);
+  a04=(a04/a30);
+  a32=(a32+a04);
   if (res[4]!=0) res[4][0]=a32;
   a08=(a08+a42);
   if (res[4]!=0) res[4][1]=a08;
@@ -2960,8 +2946,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=casadi_fmax(a07,a19);
   a07=casadi_fmax(a07,a06);
   a03=(a03/a07);
-  a36=(a36/a07);
-  a03=casadi_fmin(a03,a36);
+  a28=(a28/a07);
+  a03=casadi_fmin(a03,a28);
   a01=(a01/a07);
   a03=casadi_fmin(a03,a01);
   if (res[7]!=0) res[7][0]=a03;
@@ -2969,9 +2955,6 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[8]!=0) res[8][1]=a24;
   if (res[8]!=0) res[8][2]=a14;
   if (res[9]!=0) res[9][0]=a29;
-  a29=1.0000000000000000e-02;
-  a04=(a04/a29);
-  a04=(a17-a04);
   a21=(a21*a22);
   a22=(a21/a05);
   a22=(a22-a17);
@@ -2982,8 +2965,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a38=(a38/a21);
   a38=(a38-a17);
   a22=casadi_fmin(a22,a38);
-  a04=casadi_fmin(a04,a22);
-  if (res[10]!=0) res[10][0]=a04;
+  if (res[10]!=0) res[10][0]=a22;
   return 0;
 }
 
@@ -3046,7 +3028,7 @@ CASADI_SYMBOL_EXPORT const char* ur5_regulation_parallel_output_feedback_name_ou
     case 7: return "pivot_ratio";
     case 8: return "v";
     case 9: return "k_phi";
-    case 10: return "margin";
+    case 10: return "gain_margin";
     default: return 0;
   }
 }
@@ -3518,10 +3500,31 @@ static int ur5_regulation_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int ur5_regulation_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void ur5_regulation_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int ur5_regulation_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int ur5_regulation_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -3591,6 +3594,12 @@ int ur5_regulation_dynamics_eval(const ur5_regulation_dynamics_in* in, ur5_regul
   if (!out) return UR5_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regulation_dynamics_zero(out); return UR5_REGULATION_STATUS_NULL_POINTER; }
   if (!ur5_regulation_finite(in->q, 3) || !ur5_regulation_finite(in->q_dot, 3)) { ur5_regulation_dynamics_zero(out); return UR5_REGULATION_STATUS_NONFINITE_INPUT; }
+  if (ur5_regulation_tiny(in->q, 3) || ur5_regulation_tiny(in->q_dot, 3)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_regulation_flush(work->flushed.q, 3);
+    ur5_regulation_flush(work->flushed.q_dot, 3);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -3642,7 +3651,6 @@ static void ur5_regulation_parallel_pid_zero(ur5_regulation_parallel_pid_out* ou
   for (k = 0; k < 3; ++k) out->x[k] = 0;
   for (k = 0; k < 3; ++k) out->delta_f[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
 }
 
 /* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
@@ -3679,7 +3687,23 @@ int ur5_regulation_parallel_pid_eval(const ur5_regulation_parallel_pid_in* in, u
   if (!out) return UR5_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regulation_parallel_pid_zero(out); return UR5_REGULATION_STATUS_NULL_POINTER; }
   if (!ur5_regulation_finite(in->q, 3) || !ur5_regulation_finite(in->q_dot, 3) || !ur5_regulation_finite(in->x_d, 3) || !ur5_regulation_finite(in->f_d, 3) || !ur5_regulation_finite(in->f_meas, 3) || !ur5_regulation_finite(in->z, 3) || !ur5_regulation_finite(in->dt, 1) || !ur5_regulation_finite(in->k_P, 1) || !ur5_regulation_finite(in->k_D, 1) || !ur5_regulation_finite(in->k_F, 1) || !ur5_regulation_finite(in->k_I, 1) || !ur5_regulation_finite(in->theta_hat, 12)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_INPUT);
-  if (!ur5_regulation_positive(in->dt, 1)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
+  if (ur5_regulation_tiny(in->q, 3) || ur5_regulation_tiny(in->q_dot, 3) || ur5_regulation_tiny(in->x_d, 3) || ur5_regulation_tiny(in->f_d, 3) || ur5_regulation_tiny(in->f_meas, 3) || ur5_regulation_tiny(in->z, 3) || ur5_regulation_tiny(in->dt, 1) || ur5_regulation_tiny(in->k_P, 1) || ur5_regulation_tiny(in->k_D, 1) || ur5_regulation_tiny(in->k_F, 1) || ur5_regulation_tiny(in->k_I, 1) || ur5_regulation_tiny(in->theta_hat, 12)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_regulation_flush(work->flushed.q, 3);
+    ur5_regulation_flush(work->flushed.q_dot, 3);
+    ur5_regulation_flush(work->flushed.x_d, 3);
+    ur5_regulation_flush(work->flushed.f_d, 3);
+    ur5_regulation_flush(work->flushed.f_meas, 3);
+    ur5_regulation_flush(work->flushed.z, 3);
+    ur5_regulation_flush(work->flushed.dt, 1);
+    ur5_regulation_flush(work->flushed.k_P, 1);
+    ur5_regulation_flush(work->flushed.k_D, 1);
+    ur5_regulation_flush(work->flushed.k_F, 1);
+    ur5_regulation_flush(work->flushed.k_I, 1);
+    ur5_regulation_flush(work->flushed.theta_hat, 12);
+    in = &work->flushed;
+  }
+  if (!ur5_regulation_in_range(in->dt, 1, 1e-06, 0.01)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_P, 1)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_D, 1)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_F, 1)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
@@ -3704,10 +3728,9 @@ int ur5_regulation_parallel_pid_eval(const ur5_regulation_parallel_pid_in* in, u
   work->res[5] = out->x;
   work->res[6] = out->delta_f;
   work->res[7] = out->pivot_ratio;
-  work->res[8] = out->margin;
   if (ur5_regulation_parallel_pid(work->arg, work->res, work->iw, work->w, 0)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_regulation_finite(out->tau, 3) || !ur5_regulation_finite(out->tau_unsaturated, 3) || !ur5_regulation_finite(out->tau_safe, 3) || !ur5_regulation_finite(out->z_next, 3) || !ur5_regulation_finite(out->u, 3) || !ur5_regulation_finite(out->x, 3) || !ur5_regulation_finite(out->delta_f, 3) || !ur5_regulation_finite(out->pivot_ratio, 1) || !ur5_regulation_finite(out->margin, 1)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_regulation_finite(out->tau, 3) || !ur5_regulation_finite(out->tau_unsaturated, 3) || !ur5_regulation_finite(out->tau_safe, 3) || !ur5_regulation_finite(out->z_next, 3) || !ur5_regulation_finite(out->u, 3) || !ur5_regulation_finite(out->x, 3) || !ur5_regulation_finite(out->delta_f, 3) || !ur5_regulation_finite(out->pivot_ratio, 1)) return ur5_regulation_parallel_pid_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_REGULATION_STATUS_NEAR_SINGULAR) status = UR5_REGULATION_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -3764,7 +3787,6 @@ static void ur5_regulation_parallel_pid_adaptive_gravity_zero(ur5_regulation_par
   for (k = 0; k < 3; ++k) out->x[k] = 0;
   for (k = 0; k < 3; ++k) out->delta_f[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
 }
 
 /* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
@@ -3801,7 +3823,24 @@ int ur5_regulation_parallel_pid_adaptive_gravity_eval(const ur5_regulation_paral
   if (!out) return UR5_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regulation_parallel_pid_adaptive_gravity_zero(out); return UR5_REGULATION_STATUS_NULL_POINTER; }
   if (!ur5_regulation_finite(in->q, 3) || !ur5_regulation_finite(in->q_dot, 3) || !ur5_regulation_finite(in->x_d, 3) || !ur5_regulation_finite(in->f_d, 3) || !ur5_regulation_finite(in->f_meas, 3) || !ur5_regulation_finite(in->z, 15) || !ur5_regulation_finite(in->dt, 1) || !ur5_regulation_finite(in->k_P, 1) || !ur5_regulation_finite(in->k_D, 1) || !ur5_regulation_finite(in->k_F, 1) || !ur5_regulation_finite(in->k_I, 1) || !ur5_regulation_finite(in->nu, 1) || !ur5_regulation_finite(in->delta, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_INPUT);
-  if (!ur5_regulation_positive(in->dt, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
+  if (ur5_regulation_tiny(in->q, 3) || ur5_regulation_tiny(in->q_dot, 3) || ur5_regulation_tiny(in->x_d, 3) || ur5_regulation_tiny(in->f_d, 3) || ur5_regulation_tiny(in->f_meas, 3) || ur5_regulation_tiny(in->z, 15) || ur5_regulation_tiny(in->dt, 1) || ur5_regulation_tiny(in->k_P, 1) || ur5_regulation_tiny(in->k_D, 1) || ur5_regulation_tiny(in->k_F, 1) || ur5_regulation_tiny(in->k_I, 1) || ur5_regulation_tiny(in->nu, 1) || ur5_regulation_tiny(in->delta, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_regulation_flush(work->flushed.q, 3);
+    ur5_regulation_flush(work->flushed.q_dot, 3);
+    ur5_regulation_flush(work->flushed.x_d, 3);
+    ur5_regulation_flush(work->flushed.f_d, 3);
+    ur5_regulation_flush(work->flushed.f_meas, 3);
+    ur5_regulation_flush(work->flushed.z, 15);
+    ur5_regulation_flush(work->flushed.dt, 1);
+    ur5_regulation_flush(work->flushed.k_P, 1);
+    ur5_regulation_flush(work->flushed.k_D, 1);
+    ur5_regulation_flush(work->flushed.k_F, 1);
+    ur5_regulation_flush(work->flushed.k_I, 1);
+    ur5_regulation_flush(work->flushed.nu, 1);
+    ur5_regulation_flush(work->flushed.delta, 1);
+    in = &work->flushed;
+  }
+  if (!ur5_regulation_in_range(in->dt, 1, 1e-06, 0.01)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_P, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_D, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_F, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
@@ -3829,10 +3868,9 @@ int ur5_regulation_parallel_pid_adaptive_gravity_eval(const ur5_regulation_paral
   work->res[5] = out->x;
   work->res[6] = out->delta_f;
   work->res[7] = out->pivot_ratio;
-  work->res[8] = out->margin;
   if (ur5_regulation_parallel_pid_adaptive_gravity(work->arg, work->res, work->iw, work->w, 0)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_regulation_finite(out->tau, 3) || !ur5_regulation_finite(out->tau_unsaturated, 3) || !ur5_regulation_finite(out->tau_safe, 3) || !ur5_regulation_finite(out->z_next, 15) || !ur5_regulation_finite(out->u, 3) || !ur5_regulation_finite(out->x, 3) || !ur5_regulation_finite(out->delta_f, 3) || !ur5_regulation_finite(out->pivot_ratio, 1) || !ur5_regulation_finite(out->margin, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_regulation_finite(out->tau, 3) || !ur5_regulation_finite(out->tau_unsaturated, 3) || !ur5_regulation_finite(out->tau_safe, 3) || !ur5_regulation_finite(out->z_next, 15) || !ur5_regulation_finite(out->u, 3) || !ur5_regulation_finite(out->x, 3) || !ur5_regulation_finite(out->delta_f, 3) || !ur5_regulation_finite(out->pivot_ratio, 1)) return ur5_regulation_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_REGULATION_STATUS_NEAR_SINGULAR) status = UR5_REGULATION_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -3891,7 +3929,7 @@ static void ur5_regulation_parallel_output_feedback_zero(ur5_regulation_parallel
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
   for (k = 0; k < 3; ++k) out->v[k] = 0;
   for (k = 0; k < 1; ++k) out->k_phi[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
+  for (k = 0; k < 1; ++k) out->gain_margin[k] = 0;
 }
 
 /* Effort limits of tau, N m|N per joint (the task's, else the URDF's; INFINITY: none). */
@@ -3928,7 +3966,24 @@ int ur5_regulation_parallel_output_feedback_eval(const ur5_regulation_parallel_o
   if (!out) return UR5_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regulation_parallel_output_feedback_zero(out); return UR5_REGULATION_STATUS_NULL_POINTER; }
   if (!ur5_regulation_finite(in->q, 3) || !ur5_regulation_finite(in->q_dot, 3) || !ur5_regulation_finite(in->x_d, 3) || !ur5_regulation_finite(in->f_d, 3) || !ur5_regulation_finite(in->f_meas, 3) || !ur5_regulation_finite(in->z, 9) || !ur5_regulation_finite(in->dt, 1) || !ur5_regulation_finite(in->k_P, 1) || !ur5_regulation_finite(in->k_D, 1) || !ur5_regulation_finite(in->k_F, 1) || !ur5_regulation_finite(in->k_I, 1) || !ur5_regulation_finite(in->alpha, 1) || !ur5_regulation_finite(in->beta, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_INPUT);
-  if (!ur5_regulation_positive(in->dt, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
+  if (ur5_regulation_tiny(in->q, 3) || ur5_regulation_tiny(in->q_dot, 3) || ur5_regulation_tiny(in->x_d, 3) || ur5_regulation_tiny(in->f_d, 3) || ur5_regulation_tiny(in->f_meas, 3) || ur5_regulation_tiny(in->z, 9) || ur5_regulation_tiny(in->dt, 1) || ur5_regulation_tiny(in->k_P, 1) || ur5_regulation_tiny(in->k_D, 1) || ur5_regulation_tiny(in->k_F, 1) || ur5_regulation_tiny(in->k_I, 1) || ur5_regulation_tiny(in->alpha, 1) || ur5_regulation_tiny(in->beta, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_regulation_flush(work->flushed.q, 3);
+    ur5_regulation_flush(work->flushed.q_dot, 3);
+    ur5_regulation_flush(work->flushed.x_d, 3);
+    ur5_regulation_flush(work->flushed.f_d, 3);
+    ur5_regulation_flush(work->flushed.f_meas, 3);
+    ur5_regulation_flush(work->flushed.z, 9);
+    ur5_regulation_flush(work->flushed.dt, 1);
+    ur5_regulation_flush(work->flushed.k_P, 1);
+    ur5_regulation_flush(work->flushed.k_D, 1);
+    ur5_regulation_flush(work->flushed.k_F, 1);
+    ur5_regulation_flush(work->flushed.k_I, 1);
+    ur5_regulation_flush(work->flushed.alpha, 1);
+    ur5_regulation_flush(work->flushed.beta, 1);
+    in = &work->flushed;
+  }
+  if (!ur5_regulation_in_range(in->dt, 1, 1e-06, 0.01)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_P, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_D, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
   if (!ur5_regulation_positive(in->k_F, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);
@@ -3958,10 +4013,11 @@ int ur5_regulation_parallel_output_feedback_eval(const ur5_regulation_parallel_o
   work->res[7] = out->pivot_ratio;
   work->res[8] = out->v;
   work->res[9] = out->k_phi;
-  work->res[10] = out->margin;
+  work->res[10] = out->gain_margin;
   if (ur5_regulation_parallel_output_feedback(work->arg, work->res, work->iw, work->w, 0)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_EVAL_FAILED);
+  if (!(out->gain_margin[0] > 0)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_regulation_finite(out->tau, 3) || !ur5_regulation_finite(out->tau_unsaturated, 3) || !ur5_regulation_finite(out->tau_safe, 3) || !ur5_regulation_finite(out->z_next, 9) || !ur5_regulation_finite(out->u, 3) || !ur5_regulation_finite(out->x, 3) || !ur5_regulation_finite(out->delta_f, 3) || !ur5_regulation_finite(out->pivot_ratio, 1) || !ur5_regulation_finite(out->v, 3) || !ur5_regulation_finite(out->k_phi, 1) || !ur5_regulation_finite(out->margin, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_regulation_finite(out->tau, 3) || !ur5_regulation_finite(out->tau_unsaturated, 3) || !ur5_regulation_finite(out->tau_safe, 3) || !ur5_regulation_finite(out->z_next, 9) || !ur5_regulation_finite(out->u, 3) || !ur5_regulation_finite(out->x, 3) || !ur5_regulation_finite(out->delta_f, 3) || !ur5_regulation_finite(out->pivot_ratio, 1) || !ur5_regulation_finite(out->v, 3) || !ur5_regulation_finite(out->k_phi, 1) || !ur5_regulation_finite(out->gain_margin, 1)) return ur5_regulation_parallel_output_feedback_refuse(in, out, work, UR5_REGULATION_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_REGULATION_STATUS_NEAR_SINGULAR) status = UR5_REGULATION_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -4017,6 +4073,15 @@ int ur5_regulation_parallel_output_feedback_init_eval(const ur5_regulation_paral
   if (!out) return UR5_REGULATION_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regulation_parallel_output_feedback_init_zero(out); return UR5_REGULATION_STATUS_NULL_POINTER; }
   if (!ur5_regulation_finite(in->q, 3) || !ur5_regulation_finite(in->f_d, 3) || !ur5_regulation_finite(in->f_meas, 3) || !ur5_regulation_finite(in->alpha, 1) || !ur5_regulation_finite(in->beta, 1)) { ur5_regulation_parallel_output_feedback_init_zero(out); return UR5_REGULATION_STATUS_NONFINITE_INPUT; }
+  if (ur5_regulation_tiny(in->q, 3) || ur5_regulation_tiny(in->f_d, 3) || ur5_regulation_tiny(in->f_meas, 3) || ur5_regulation_tiny(in->alpha, 1) || ur5_regulation_tiny(in->beta, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    ur5_regulation_flush(work->flushed.q, 3);
+    ur5_regulation_flush(work->flushed.f_d, 3);
+    ur5_regulation_flush(work->flushed.f_meas, 3);
+    ur5_regulation_flush(work->flushed.alpha, 1);
+    ur5_regulation_flush(work->flushed.beta, 1);
+    in = &work->flushed;
+  }
   if (!ur5_regulation_positive(in->alpha, 1)) { ur5_regulation_parallel_output_feedback_init_zero(out); return UR5_REGULATION_STATUS_INVALID_INPUT; }
   if (!ur5_regulation_positive(in->beta, 1)) { ur5_regulation_parallel_output_feedback_init_zero(out); return UR5_REGULATION_STATUS_INVALID_INPUT; }
   work->arg[0] = in->q;

@@ -26,19 +26,23 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_regulation_dynamics_eval             <= 56 bytes
- *   ur5_regulation_parallel_pid_eval         <= 104 bytes
- *   ur5_regulation_parallel_pid_adaptive_gravity_eval <= 120 bytes
- *   ur5_regulation_parallel_output_feedback_eval <= 136 bytes
- *   ur5_regulation_parallel_output_feedback_init_eval <= 24 bytes
+ *   ur5_regulation_dynamics_eval             <= 80 bytes
+ *   ur5_regulation_parallel_pid_eval         <= 168 bytes
+ *   ur5_regulation_parallel_pid_adaptive_gravity_eval <= 168 bytes
+ *   ur5_regulation_parallel_output_feedback_eval <= 200 bytes
+ *   ur5_regulation_parallel_output_feedback_init_eval <= 40 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_REGULATION_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * UR5_REGULATION_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against UR5_REGULATION_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below UR5_REGULATION_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -55,15 +59,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -86,15 +97,20 @@ extern "C" {
 #define UR5_REGULATION_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_REGULATION_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define UR5_REGULATION_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define UR5_REGULATION_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define UR5_REGULATION_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_REGULATION_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define UR5_REGULATION_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define UR5_REGULATION_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define UR5_REGULATION_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define UR5_REGULATION_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define UR5_REGULATION_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_REGULATION_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_REGULATION_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define UR5_REGULATION_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define UR5_REGULATION_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define UR5_REGULATION_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_REGULATION_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define UR5_REGULATION_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -137,7 +153,7 @@ int ur5_regulation_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_regulation_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_regulation_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 80 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -184,7 +200,8 @@ typedef struct {
   casadi_real J[UR5_REGULATION_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[UR5_REGULATION_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } ur5_regulation_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_regulation_dynamics_in flushed;  /* the inputs with |x| < UR5_REGULATION_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -205,8 +222,8 @@ int ur5_regulation_dynamics_eval_batch(long n, const ur5_regulation_dynamics_in*
 /* sizeof of ur5_regulation_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_regulation_dynamics_sizeof(int which);
 
-/* ==== ur5_regulation_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 104 bytes.
+/* ==== ur5_regulation_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 168 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -221,9 +238,9 @@ size_t ur5_regulation_dynamics_sizeof(int which);
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[3] controller state: iota = int delta_f dt (3, N s)
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), 002
- *   dt[1] sample time, 0 < dt <= 0.01 (margin)
+ *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
- *       checked: positive
+ *       checked: range
  *   k_P[1] position gain (scalar, > 0)
  *       unit N/m; symbol k_P; (48), 002
  *       checked: positive
@@ -259,8 +276,6 @@ size_t ur5_regulation_dynamics_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot of J_A J_A^T (nv = 3) or of M and J_A M^-1 J_A^T (nv > 3); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj|
  *       checked: pivot
- *   margin[1] gain and sample-time margin, > 0 inside: 1 - dt/DT_MAX
- *       unit 1; dt <= DT_MAX
  */
 #define UR5_REGULATION_PARALLEL_PID_IN_Q_LEN 3
 #define UR5_REGULATION_PARALLEL_PID_IN_Q_DOT_LEN 3
@@ -282,7 +297,6 @@ size_t ur5_regulation_dynamics_sizeof(int which);
 #define UR5_REGULATION_PARALLEL_PID_OUT_X_LEN 3
 #define UR5_REGULATION_PARALLEL_PID_OUT_DELTA_F_LEN 3
 #define UR5_REGULATION_PARALLEL_PID_OUT_PIVOT_RATIO_LEN 1
-#define UR5_REGULATION_PARALLEL_PID_OUT_MARGIN_LEN 1
 typedef struct {
   casadi_real q[UR5_REGULATION_PARALLEL_PID_IN_Q_LEN];
   casadi_real q_dot[UR5_REGULATION_PARALLEL_PID_IN_Q_DOT_LEN];
@@ -306,11 +320,11 @@ typedef struct {
   casadi_real x[UR5_REGULATION_PARALLEL_PID_OUT_X_LEN];
   casadi_real delta_f[UR5_REGULATION_PARALLEL_PID_OUT_DELTA_F_LEN];
   casadi_real pivot_ratio[UR5_REGULATION_PARALLEL_PID_OUT_PIVOT_RATIO_LEN];
-  casadi_real margin[UR5_REGULATION_PARALLEL_PID_OUT_MARGIN_LEN];
 } ur5_regulation_parallel_pid_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_regulation_parallel_pid_in flushed;  /* the inputs with |x| < UR5_REGULATION_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[9];
+  casadi_real* res[8];
   casadi_int iw[1];
   casadi_real w[45];
 } ur5_regulation_parallel_pid_workspace;
@@ -329,8 +343,8 @@ int ur5_regulation_parallel_pid_eval_batch(long n, const ur5_regulation_parallel
 /* sizeof of ur5_regulation_parallel_pid_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_regulation_parallel_pid_sizeof(int which);
 
-/* ==== ur5_regulation_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 120 bytes.
+/* ==== ur5_regulation_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 168 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -345,9 +359,9 @@ size_t ur5_regulation_parallel_pid_sizeof(int which);
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[15] controller state: (iota (3, N s), theta_hat (12, per body m, m c: kg, kg m))
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), (66), 002
- *   dt[1] sample time, 0 < dt <= 0.01 (margin)
+ *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
- *       checked: positive
+ *       checked: range
  *   k_P[1] position gain (scalar, > 0)
  *       unit N/m; symbol k_P; (48), 002
  *       checked: positive
@@ -387,8 +401,6 @@ size_t ur5_regulation_parallel_pid_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot of J_A J_A^T (nv = 3) or of M and J_A M^-1 J_A^T (nv > 3); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj|
  *       checked: pivot
- *   margin[1] gain and sample-time margin, > 0 inside: 1 - dt/DT_MAX
- *       unit 1; dt <= DT_MAX
  */
 #define UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_Q_LEN 3
 #define UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_Q_DOT_LEN 3
@@ -411,7 +423,6 @@ size_t ur5_regulation_parallel_pid_sizeof(int which);
 #define UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_X_LEN 3
 #define UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_DELTA_F_LEN 3
 #define UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_PIVOT_RATIO_LEN 1
-#define UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_MARGIN_LEN 1
 typedef struct {
   casadi_real q[UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_Q_LEN];
   casadi_real q_dot[UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_Q_DOT_LEN];
@@ -436,11 +447,11 @@ typedef struct {
   casadi_real x[UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_X_LEN];
   casadi_real delta_f[UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_DELTA_F_LEN];
   casadi_real pivot_ratio[UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_PIVOT_RATIO_LEN];
-  casadi_real margin[UR5_REGULATION_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_MARGIN_LEN];
 } ur5_regulation_parallel_pid_adaptive_gravity_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_regulation_parallel_pid_adaptive_gravity_in flushed;  /* the inputs with |x| < UR5_REGULATION_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[13];
-  casadi_real* res[9];
+  casadi_real* res[8];
   casadi_int iw[1];
   casadi_real w[65];
 } ur5_regulation_parallel_pid_adaptive_gravity_workspace;
@@ -459,8 +470,8 @@ int ur5_regulation_parallel_pid_adaptive_gravity_eval_batch(long n, const ur5_re
 /* sizeof of ur5_regulation_parallel_pid_adaptive_gravity_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_regulation_parallel_pid_adaptive_gravity_sizeof(int which);
 
-/* ==== ur5_regulation_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 136 bytes.
+/* ==== ur5_regulation_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 200 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -475,9 +486,9 @@ size_t ur5_regulation_parallel_pid_adaptive_gravity_sizeof(int which);
  *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
  *   z[9] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N))
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (68)-(70), 002
- *   dt[1] sample time, 0 < dt <= 0.01 (margin)
+ *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol dt; iota_next = iota + dt Deltaf
- *       checked: positive
+ *       checked: range
  *   k_P[1] position gain (scalar, > 0)
  *       unit N/m; symbol k_P; (48), 002
  *       checked: positive
@@ -521,8 +532,9 @@ size_t ur5_regulation_parallel_pid_adaptive_gravity_sizeof(int which);
  *       unit m/s; frame: world; symbol v; (68), 002
  *   k_phi[1] k_D k_I / k_P
  *       unit 1; symbol k_phi; (83), 002
- *   margin[1] gain and sample-time margin, > 0 inside: min(1 - dt/DT_MAX, beta k_D/k_P - 1, alpha k_P (1 + k_F)/(beta k_D k_I) - 1); the two gain terms are necessary for -dV'/dt >= 0 with S (80), not sufficient
+ *   gain_margin[1] min(beta k_D/k_P - 1, alpha k_P (1 + k_F)/(beta k_D k_I) - 1), > 0 inside: necessary for -dV'/dt >= 0 with S (80) whatever B and k (the full condition also needs bounds on B: sufficient only); <= 0 -> STATUS_INVALID_INPUT
  *       unit 1; (80), 002
+ *       checked: condition
  */
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_IN_Q_LEN 3
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_IN_Q_DOT_LEN 3
@@ -547,7 +559,7 @@ size_t ur5_regulation_parallel_pid_adaptive_gravity_sizeof(int which);
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_PIVOT_RATIO_LEN 1
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_V_LEN 3
 #define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_K_PHI_LEN 1
-#define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_MARGIN_LEN 1
+#define UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_GAIN_MARGIN_LEN 1
 typedef struct {
   casadi_real q[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_IN_Q_LEN];
   casadi_real q_dot[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_IN_Q_DOT_LEN];
@@ -574,9 +586,10 @@ typedef struct {
   casadi_real pivot_ratio[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_PIVOT_RATIO_LEN];
   casadi_real v[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_V_LEN];
   casadi_real k_phi[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_K_PHI_LEN];
-  casadi_real margin[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_MARGIN_LEN];
+  casadi_real gain_margin[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_OUT_GAIN_MARGIN_LEN];
 } ur5_regulation_parallel_output_feedback_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_regulation_parallel_output_feedback_in flushed;  /* the inputs with |x| < UR5_REGULATION_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[13];
   casadi_real* res[11];
   casadi_int iw[1];
@@ -598,7 +611,7 @@ int ur5_regulation_parallel_output_feedback_eval_batch(long n, const ur5_regulat
 size_t ur5_regulation_parallel_output_feedback_sizeof(int which);
 
 /* ==== ur5_regulation_parallel_output_feedback_init(q, f_d, f_meas, alpha, beta) -> (z0) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 40 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -633,7 +646,8 @@ typedef struct {
 typedef struct {
   casadi_real z0[UR5_REGULATION_PARALLEL_OUTPUT_FEEDBACK_INIT_OUT_Z0_LEN];
 } ur5_regulation_parallel_output_feedback_init_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  ur5_regulation_parallel_output_feedback_init_in flushed;  /* the inputs with |x| < UR5_REGULATION_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[5];
   casadi_real* res[1];
   casadi_int iw[1];

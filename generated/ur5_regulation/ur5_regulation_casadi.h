@@ -62,7 +62,7 @@ const casadi_int* ur5_regulation_parallel_pid_sparsity_out(casadi_int i);
 int ur5_regulation_parallel_pid_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_regulation_parallel_pid_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_regulation_parallel_pid_SZ_ARG 12
-#define ur5_regulation_parallel_pid_SZ_RES 9
+#define ur5_regulation_parallel_pid_SZ_RES 8
 #define ur5_regulation_parallel_pid_SZ_IW 0
 #define ur5_regulation_parallel_pid_SZ_W 0
 int ur5_regulation_parallel_pid_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -98,7 +98,7 @@ const casadi_int* ur5_regulation_parallel_pid_adaptive_gravity_sparsity_out(casa
 int ur5_regulation_parallel_pid_adaptive_gravity_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_regulation_parallel_pid_adaptive_gravity_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_regulation_parallel_pid_adaptive_gravity_SZ_ARG 13
-#define ur5_regulation_parallel_pid_adaptive_gravity_SZ_RES 9
+#define ur5_regulation_parallel_pid_adaptive_gravity_SZ_RES 8
 #define ur5_regulation_parallel_pid_adaptive_gravity_SZ_IW 0
 #define ur5_regulation_parallel_pid_adaptive_gravity_SZ_W 0
 int ur5_regulation_parallel_pid_adaptive_gravity_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
