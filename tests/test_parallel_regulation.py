@@ -671,3 +671,39 @@ def test_adaptive_law_cancels_the_cross_term_of_67(name, tasks, modules):
                     / np.linalg.norm(cross_row))
     record_error(name, "(66) cancels (67)'s cross term", worst, STATES)
     assert worst < 1e-9
+
+
+@pytest.mark.parametrize("name", TASKS)
+def test_the_task_dynamics_match_pinocchio(name, tasks, modules):
+    """The task's ``dynamics`` (what a user simulates or checks the laws with): g, the linear
+    rows of J and the frame origin equal Pinocchio's at seeded states (1e-12)."""
+    task, fn = tasks[name], modules[name]["dynamics"]
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        q = random_q(task, rng, name)
+        out = fn(q=q, q_dot=rng.standard_normal(task.robot.nv))
+        t = terms(task.robot.model, task.robot.frame_id, q)
+        assert rel_err(out["g"], t.g) < 1e-12
+        assert rel_err(out["J"][:3], t.J) < 1e-12
+        assert rel_err(out["oMf"][:3, 3], t.x) < 1e-12
+
+
+@pytest.mark.parametrize("kind", LAWS)
+def test_force_dominance_recovers_contact_when_x_d_is_off_the_plane(kind, tasks, modules):
+    """x_d 3 cm in front of the plane (on the robot's side) and the robot starting 1 cm off it:
+    in free space Δf = f_d, so ι ramps at f_d and pushes the robot onto the plane, where it
+    settles at (44), (47), which do not depend on x_d's normal component: the force loop
+    dominates the position loop (Sec. 3). UR5, 4 s (6 s for the adaptive law)."""
+    name = "ur5_regulation"
+    task, mod = tasks[name], modules[name]
+    model, frame, q0, _, fixed, _, P = _loop_setup(task, name)
+    x_start = terms(model, frame, q0).x
+    plane = Plane(x0=x_start + 0.01 * NORMAL)
+    fixed = {**fixed, "x_d": P @ fixed["x_d"] + NORMAL * (NORMAL @ x_start - 0.02)}
+    x_e = P @ fixed["x_d"] + NORMAL * (NORMAL @ plane.x0 + F_D / STIFFNESS)  # (44)
+    z0, extra = _initial_state(kind, mod, task, q0, fixed, theta_of(model))
+    duration = 6.0 if kind == "parallel_pid_adaptive_gravity" else 4.0
+    end = closed_loop(mod[kind], model, frame, plane, q0, z0, {**fixed, **extra}, duration)
+    record_error(name, f"{kind} off-plane x_d |df|", np.linalg.norm(end["f"] - fixed["f_d"]), 1)
+    assert np.linalg.norm(end["f"] - fixed["f_d"]) < 1e-2
+    assert np.linalg.norm(end["x"] - x_e) < 1e-4
