@@ -99,10 +99,12 @@ def function(task: str, fn: str) -> GeneratedFunction:
 def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndarray]]:
     """SAMPLES seeded input sets the function accepts (status OK, checked by
     test_valid_inputs_are_accepted): symmetric, spd and identity_plus_spd inputs SPD, positive
-    ones in [0.5, 2], the rest in [-1, 1]."""
+    ones in [0.5, 2], the rest in [-1, 1]; for a function with a ``condition`` output (a
+    precondition on the inputs, e.g. a gain region), each sample is redrawn until the C accepts
+    it."""
     rng = np.random.default_rng(seed)
     samples = []
-    for _ in range(SAMPLES):
+    while len(samples) < SAMPLES:
         values = {}
         for port in fn.inputs:
             if port.symmetric or port.spd or port.identity_plus_spd or "psd" in port.checks:
@@ -118,6 +120,9 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
         if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
             values["q"] = unit_pairs(fn.task, values["q"])
+        if (any("condition" in p["checks"] for p in fn.spec["outputs"])
+                and c_batch(fn.task, fn, [values])[0][0] == CODE["INVALID_INPUT"]):
+            continue
         samples.append(values)
     return samples
 
@@ -344,6 +349,20 @@ def _zero_configuration(values: dict) -> dict:
     return {**values, "q": np.zeros_like(values["q"])}
 
 
+# Paper 002 (translational task, J_A = the 3 linear rows of J): configurations where J_A J_A^T
+# is singular, by nq: the wrist-locked UR5 at its elbow singularity (det J_A = 0 by bisection on
+# q3) and the Panda at a maximum of the tool point's distance from joint 2 (J_A^T (x - c) = 0
+# by Newton), smallest singular value of J_A 1e-16 (tests/test_parallel_regulation.py).
+TRANSLATIONAL_SINGULAR_Q = {
+    3: [0.3, -1.0, -0.23677399645493957],
+    7: [0.0, 0.5, 0.0, -0.46700242365301137, 0.0, 2.957079179955643, 0.0],
+}
+
+
+def _translational_singular(values: dict) -> dict:
+    return {**values, "q": np.array(TRANSLATIONAL_SINGULAR_Q[len(values["q"])])}
+
+
 # Function kind -> an input change that makes a factorised matrix singular. N with a zero
 # column makes N^T Lambda N (and N^T A N, the Gram matrices of N) singular; a repeated column of
 # S1 makes the Gram matrix of [S1 T2] singular; q = 0 stretches the UR5 (elbow and wrist
@@ -363,6 +382,9 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
+    "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
+    "parallel_pid_adaptive_gravity": _translational_singular,
+    "parallel_output_feedback": _translational_singular,
 }
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
@@ -558,6 +580,13 @@ NO_OVERFLOW = {
     ("ur5_spring_plate", "environment"), ("panda_rigid_plane", "environment"),
     ("ur5_crank", "environment_coordinates"), ("ur5_spring_plate", "environment_coordinates"),
     ("panda_rigid_plane", "environment_coordinates"),
+    # paper 002: each law is linear in every input but q, which enters through sin and cos
+    ("ur5_regulation", "parallel_pid"), ("ur5_regulation", "parallel_pid_adaptive_gravity"),
+    ("ur5_regulation", "parallel_output_feedback"),
+    ("ur5_regulation", "parallel_output_feedback_init"),
+    ("panda_regulation", "parallel_pid"), ("panda_regulation", "parallel_pid_adaptive_gravity"),
+    ("panda_regulation", "parallel_output_feedback"),
+    ("panda_regulation", "parallel_output_feedback_init"),
 }
 
 
@@ -577,7 +606,11 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
-        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]]).all(), status
+        # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
+        conditioned = [CODE["INVALID_INPUT"]] if any(
+            "condition" in p["checks"] for p in fn.spec["outputs"]) else []
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned).all(), \
+            status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])
