@@ -248,6 +248,49 @@ def discrete_force_loop_condition(K_F: sp.MatrixBase, late: bool
     return A, poly, component_conditions(poly, z, discrete=True)
 
 
+def time_derivative(e: sp.Expr | sp.MatrixBase, rates: Mapping[sp.Symbol, sp.Expr]
+                    ) -> sp.Expr | sp.MatrixBase:
+    """de/dt = sum_s (de/ds) rates[s] along a flow: each time-varying symbol s with its rate
+    (a state's right-hand side, or a model identity such as (7) B' = C + C^T written entry by
+    entry); symbols not in ``rates`` are constants."""
+    if isinstance(e, sp.MatrixBase):
+        return sp.Matrix(e).applyfunc(lambda x: time_derivative(x, rates))
+    e = sp.sympify(e)
+    return sp.Add(*[sp.diff(e, s) * r for s, r in rates.items() if e.has(s)])
+
+
+def affine_state_space(rates: sp.MatrixBase, state: Sequence[sp.Symbol],
+                       trajectory: sp.MatrixBase, trajectory_rates: sp.MatrixBase
+                       ) -> tuple[sp.Matrix, sp.Matrix]:
+    """(A, remainder) of z' = rates(z) about a claimed solution z_e(t) (``trajectory``, its
+    time derivative ``trajectory_rates``): for rates affine in z, the deviation z - z_e obeys
+    (z - z_e)' = A (z - z_e) + remainder, remainder = rates(z_e) - z_e'; z_e is a solution
+    (an equilibrium trajectory) iff the remainder vanishes. Raises if A depends on the state
+    (the rates are not affine: linearise first)."""
+    z = sp.Matrix(state)
+    A = sp.Matrix(rates).jacobian(z)
+    if A.free_symbols & set(z):
+        raise ValueError("rates not affine in the state")
+    at = dict(zip(z, trajectory, strict=True))
+    return A, sp.Matrix(rates).xreplace(at) - sp.Matrix(trajectory_rates)
+
+
+def quadratic_form_matrix(e: sp.Expr, variables: Sequence[sp.Symbol]) -> sp.Matrix:
+    """The symmetric M with e = v^T M v (v = ``variables``); raises if e is not a quadratic
+    form in v (a constant, linear or higher-order term left)."""
+    v = sp.Matrix(variables)
+    M = sp.hessian(e, v) / 2
+    if M.free_symbols & set(v) or not vanishes(sp.expand(e - (v.T * M * v)[0])):
+        raise ValueError("not a quadratic form in the variables")
+    return M
+
+
+def sylvester_conditions(M: sp.MatrixBase) -> list[sp.Expr]:
+    """The leading principal minors of a symmetric M, factored: M > 0 iff all are > 0."""
+    M = sp.Matrix(M)
+    return [sp.factor(M[:k, :k].det()) for k in range(1, M.shape[0] + 1)]
+
+
 # --- Paper 000, Sec. 5: the closed loop (21) of the contact model (13)-(16) -----------------
 # The project's projections (derive/projections.py, Eqs. (5)-(8) of 000):
 #   Omega_f(A) = N (N^T A^-1 N)^-1 N^T A^-1,   Omega_f_bar(A) = A T (T^T A T)^-1 T^T,
@@ -364,9 +407,11 @@ def featherstone_22_25(r: int, perturb: str | None = None) -> tuple[Build, list[
     return build, variables
 
 
-__all__ = ["FEATHERSTONE_PERTURBATIONS", "Build", "Point", "characteristic_polynomial",
+__all__ = ["FEATHERSTONE_PERTURBATIONS", "Build", "Point", "affine_state_space",
+           "characteristic_polynomial",
            "component_conditions", "compose", "contact_basis_3",
            "discrete_force_loop_condition", "error_dynamics", "evaluate", "featherstone_22_25",
            "hurwitz_conditions", "linear_system", "nonsingular_at", "omega_f", "omega_f_bar",
-           "omega_m", "omega_m_bar", "rational_point", "schur_conditions", "trig_remainder",
+           "omega_m", "omega_m_bar", "quadratic_form_matrix", "rational_point",
+           "schur_conditions", "sylvester_conditions", "time_derivative", "trig_remainder",
            "vanishes", "vanishes_on"]
