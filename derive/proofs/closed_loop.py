@@ -14,6 +14,12 @@ A proof in derive/proofs/ has three parts, each a function here:
    |z| < 1 (sampled loops, by z = (1 + w)/(1 - w)), ``discrete_force_loop_condition`` the force
    loop lambda = lambda_ref = lambda_des + K_F (lambda_des - lambda_m).
 
+For nonlinear loops (Lyapunov): ``time_derivative`` differentiates along a flow given as rates
+(state right-hand sides and model identities such as B' = C + C^T), ``affine_state_space``
+splits an affine flow about a claimed solution into A and a remainder (zero iff the claim is a
+solution), ``quadratic_form_matrix`` reads the symmetric matrix of a quadratic form and
+``sylvester_conditions`` its leading principal minors.
+
 Matrix gains: for diagonal K_P, K_V (or any commuting symmetric pair, which one orthogonal
 change of coordinates diagonalises simultaneously) det(I s^2 + K_V s + K_P) is the product of
 the components' s^2 + k_v,i s + k_p,i, so the conditions are the components' (k_v,i > 0,

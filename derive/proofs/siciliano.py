@@ -7,6 +7,7 @@ Gain conditions (each a list of sympy relations ``expr > 0``; all True <=> the c
 numbers or symbols; ``k`` the plane's stiffness; ``lambda_M`` the bound (5) of B):
 
     inverse_dynamics_hurwitz(gains, k)                 (22)-(27), N&S, any B (exact model)
+    normal_dynamics_hurwitz(gains, k)                  (27) alone, N&S
     inverse_dynamics_for_every_k(gains)                N&S for (27) Hurwitz at every k > 0
     passivity_hurwitz(gains, k)                        (32)+(37)-(40) known parameters, N&S
     pid_hurwitz(gains, k, m)                           (56)-(57) linearised at B(x_e) = m I, N&S
@@ -19,10 +20,15 @@ numbers or symbols; ``k`` the plane's stiffness; ``lambda_M`` the bound (5) of B
     output_feedback_conditions(gains, k, alpha, beta, lambda_M)  S (80) > 0, -V'' > 0 for
                                                        every B <= lambda_M I; sufficient
 
-and numeric verdicts (bool): ``is_stable(A)`` (every eigenvalue of a state matrix in
-Re < 0), ``holds(conditions)``, ``is_positive_definite(M)``. State matrices for numeric B, n
-(``pid_F``, ``output_feedback_H``, ``inverse_dynamics_state_space``,
-``passivity_state_space``) decide local exponential stability exactly (N&S) at that B.
+and numeric verdicts (bool, N&S for local exponential stability; B = B(x_e) (3 x 3 SPD), n the
+unit normal, numpy arrays):
+
+    is_stable_inverse_dynamics(gains, k)    is_stable_passivity(gains, k)
+    is_stable_pid(gains, k, B, n)           is_stable_output_feedback(gains, k, B, n, alpha, beta)
+    holds(conditions), is_stable(A), is_positive_definite(M)
+
+``pid_F_numeric`` and ``output_feedback_H_numeric`` are (57), (78) at the equilibrium in numpy
+(for gain-region grids), tested against the derived ``pid_F``, ``output_feedback_H``.
 
 Conventions: Delta x = x_d - x, Delta f = f_d - f (the definition after (21)) everywhere;
 (33)-(43) are printed in the opposite convention (docs/errata.md), and ``passivity_reference``
@@ -200,14 +206,15 @@ def normal_polynomial(sym: sp.Symbol) -> sp.Expr:
 
 def inverse_dynamics_state_space(s: Setting) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
     """(A, remainder, trajectory): the law on (1) with state (x, x', xi = int Delta f) about
-    the equilibrium trajectory x_e (44), x_e' = x_d', xi_e = (k_P d / k_I) n; the remainder
-    vanishes iff that is a solution."""
+    the equilibrium trajectory x_e (44), x_e' = (I - n n^T) x_d', xi_e = (k_P d / k_I) n; the
+    remainder vanishes iff that is a solution (it needs x_dn constant)."""
     x, x_dot, xi = vec("x"), vec("xdot"), vec("xi")
     u, _ = inverse_dynamics_law(s, x, x_dot, xi)
     rates = sp.Matrix([x_dot, plant_acceleration(s, x, x_dot, u), f_d * s.n - s.force(x)])
-    traj = sp.Matrix([s.x_e, s.x_d_dot, (k_P * s.d / k_I) * s.n])
+    P = sp.eye(3) - s.n * s.n.T
+    traj = sp.Matrix([s.x_e, P * s.x_d_dot, (k_P * s.d / k_I) * s.n])            # (44)-(46)
     A, rem = affine_state_space(rates, [*x, *x_dot, *xi], traj,
-                                sp.Matrix([s.x_d_dot, s.x_d_ddot, sp.zeros(3, 1)]))
+                                sp.Matrix([P * s.x_d_dot, P * s.x_d_ddot, sp.zeros(3, 1)]))
     return A, rem, traj
 
 
@@ -219,6 +226,14 @@ def inverse_dynamics_hurwitz(gains: Gains, stiffness: object) -> list[sp.Basic]:
     tangent = hurwitz_conditions((m_d * s_**2 + k_D * s_ + k_P).xreplace(sub), s_)
     normal = hurwitz_conditions(normal_polynomial(s_).xreplace(sub), s_)
     return _positive([*tangent, *normal])
+
+
+def normal_dynamics_hurwitz(gains: Gains, stiffness: object) -> list[sp.Basic]:
+    """N&S for the normal dynamics (27) alone: m_d, k_D, k_D (k_P + k_F k) - m_d k_I k,
+    k_I k (times the previous minor) > 0."""
+    s_ = sp.Symbol("s")
+    sub = _values(gains, {k: stiffness})
+    return _positive(hurwitz_conditions(normal_polynomial(s_).xreplace(sub), s_))
 
 
 def inverse_dynamics_for_every_k(gains: Gains) -> list[sp.Basic]:
@@ -271,6 +286,15 @@ def parameter_linear_model(p: int = 2) -> tuple[Setting, sp.Matrix, sp.Matrix, s
     r, r_dot = vec("r"), vec("rdot")
     Y = sp.Matrix.hstack(*[Bj[j] * r_dot + Cj[j] * r + gj[j] for j in range(p)])
     return generic(B, C, g), pi, Y, sp.Matrix([r, r_dot])
+
+
+def christoffel(B: sp.Matrix, x: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
+    """C(x, v) of the Christoffel symbols of B(x): C_ij = sum_k c_ijk v_k, c_ijk =
+    (dB_ij/dx_k + dB_ik/dx_j - dB_jk/dx_i) / 2; the choice of (6)-(7) (B' - 2 C skew)."""
+    m = B.shape[0]
+    return sp.Matrix(m, m, lambda i, j: sum(
+        (B[i, j].diff(x[c]) + B[i, c].diff(x[j]) - B[j, c].diff(x[i])) * v[c] / 2
+        for c in range(m)))
 
 
 def passivity_claims(printed_29: bool = False) -> dict[str, sp.Matrix]:
@@ -342,9 +366,10 @@ def passivity_state_space(s: Setting, reading: str = "project"
     r, r_dot = passivity_reference(s, x, x_dot, xi, reading)
     u = passivity_law(s, x, x_dot, r, r_dot)
     rates = sp.Matrix([x_dot, plant_acceleration(s, x, x_dot, u), f_d * s.n - s.force(x)])
-    traj = sp.Matrix([s.x_e, s.x_d_dot, (lambda_1 * s.d / lambda_2) * s.n])
+    P = sp.eye(3) - s.n * s.n.T
+    traj = sp.Matrix([s.x_e, P * s.x_d_dot, (lambda_1 * s.d / lambda_2) * s.n])  # (44)-(46)
     A, rem = affine_state_space(rates, [*x, *x_dot, *xi], traj,
-                                sp.Matrix([s.x_d_dot, s.x_d_ddot, sp.zeros(3, 1)]))
+                                sp.Matrix([P * s.x_d_dot, P * s.x_d_ddot, sp.zeros(3, 1)]))
     return A, rem, traj
 
 
@@ -742,6 +767,58 @@ def restrict(A: np.ndarray, n: np.ndarray) -> np.ndarray:
     return A_r
 
 
+def pid_F_numeric(gains: Mapping[str, float], stiffness: float, B: np.ndarray,
+                  n: np.ndarray) -> np.ndarray:
+    """(57) at x' = 0 (C = 0) in numpy: the linearisation of (56) at the equilibrium with
+    B = B(x_e); for gain-region grids (``pid_F`` is the derived, symbolic one)."""
+    kP, kD, kF1, kI = gains["k_P"], gains["k_D"], 1 + gains["k_F"], gains["k_I"]
+    Bi = np.linalg.inv(B)
+    F = np.zeros((7, 7))
+    F[:3, :3] = -kD * Bi
+    F[:3, 3:6] = Bi @ (kP * np.eye(3) + kF1 * stiffness * np.outer(n, n))
+    F[:3, 6] = kI * stiffness * Bi @ n
+    F[3:6, :3] = -np.eye(3)
+    F[6, 3:6] = n
+    return F
+
+
+def output_feedback_H_numeric(gains: Mapping[str, float], stiffness: float, B: np.ndarray,
+                              n: np.ndarray, alpha_: float, beta_: float) -> np.ndarray:
+    """(78) at e' = 0 (C = 0) with k_phi of (83), in numpy."""
+    kP, kD, kF1, kI = gains["k_P"], gains["k_D"], 1 + gains["k_F"], gains["k_I"]
+    Bi, I3 = np.linalg.inv(B), np.eye(3)
+    H = np.zeros((10, 10))
+    H[:3, 3:6], H[:3, 6:9], H[:3, 9] = -kP * Bi, kD * Bi, -Bi @ n
+    H[3:6, :3] = I3
+    H[6:9, :3], H[6:9, 6:9] = -beta_ * I3, -alpha_ * I3
+    H[9, :3], H[9, 3:6], H[9, 6:9] = (stiffness * kF1 * n, stiffness * kI * n,
+                                      stiffness * kD * kI / kP * n)
+    return H
+
+
+def is_stable_inverse_dynamics(gains: Gains, stiffness: float) -> bool:
+    """(23) exponentially stable (N&S; exact model, any B and n)."""
+    return holds(inverse_dynamics_hurwitz(gains, stiffness))
+
+
+def is_stable_passivity(gains: Gains, stiffness: float) -> bool:
+    """(28), (42)-(43) with known parameters: e, Delta x_t, Delta f_n -> 0 (N&S)."""
+    return holds(passivity_hurwitz(gains, stiffness))
+
+
+def is_stable_pid(gains: Mapping[str, float], stiffness: float, B: np.ndarray,
+                  n: np.ndarray) -> bool:
+    """(48) locally exponentially stable at an equilibrium where B(x_e) = B (N&S: the
+    linearisation (57) Hurwitz)."""
+    return is_stable(pid_F_numeric(gains, stiffness, B, n))
+
+
+def is_stable_output_feedback(gains: Mapping[str, float], stiffness: float, B: np.ndarray,
+                              n: np.ndarray, alpha_: float, beta_: float) -> bool:
+    """(69) with (68), (70), (83) locally exponentially stable at B(x_e) = B (N&S)."""
+    return is_stable(output_feedback_H_numeric(gains, stiffness, B, n, alpha_, beta_))
+
+
 def is_stable(A: np.ndarray) -> bool:
     """Every eigenvalue of A in Re < 0."""
     return bool(np.max(np.linalg.eigvals(A).real) < 0)
@@ -752,10 +829,13 @@ def is_positive_definite(M: np.ndarray) -> bool:
 
 
 __all__ = ["B_SCALAR", "READINGS", "SYMBOLS", "Setting", "b_rates", "contact_frame",
-           "filter_mismatch_rate",
+           "christoffel", "filter_mismatch_rate",
            "generic", "holds", "inverse_dynamics_claims", "inverse_dynamics_for_every_k",
            "inverse_dynamics_hurwitz", "inverse_dynamics_law", "inverse_dynamics_state_space",
            "inverse_dynamics_unforced", "is_positive_definite", "is_stable",
+           "is_stable_inverse_dynamics", "is_stable_output_feedback", "is_stable_passivity",
+           "is_stable_pid", "normal_dynamics_hurwitz", "output_feedback_H_numeric",
+           "pid_F_numeric",
            "lyapunov_derivative", "normal_polynomial", "numeric", "output_feedback_H",
            "output_feedback_S", "output_feedback_V_dot_claimed", "output_feedback_conditions",
            "output_feedback_hurwitz", "output_feedback_polynomials", "output_feedback_state",
