@@ -826,3 +826,33 @@ def test_simulated_output_feedback_follows_H(phi0):
                   {**_sym(g), S.k: K_NUM, S.alpha: ALPHA, S.beta: BETA, S.k_phi: kphi})
     err = _prediction_error(H, zs[0], ts, zs)
     assert (err < 1e-8) if phi0 == "beta/alpha" else (err > 1e-4)
+
+
+def test_lyapunov_conditions_are_exact_at_B_lambda_M():
+    """At B = lambda_M I (the worst case of B <= lambda_M I) pid_asymptotic_conditions and
+    output_feedback_conditions equal the numeric positive definiteness of P (59) with the
+    quadratic part of -V', and of S (80) with that of -V'' (seeded gains, both verdicts met)."""
+    rng = np.random.default_rng(7)
+    lM = 2.5
+    s_b = _num_setting(np.eye(3) * lM)
+    z7 = sp.Matrix([*S.vec("xdot"), *S.vec("eps"), sp.Symbol("w", real=True)])
+    z10 = sp.Matrix([*S.vec("ed"), *S.vec("e"), *S.vec("vz"), sp.Symbol("y", real=True)])
+    Vq = quadratic_form_matrix(-S.pid_V_dot_claimed(s_b, z7), list(z7[:6, :]))
+    Vq2 = quadratic_form_matrix(-S.output_feedback_V_dot_claimed(s_b, z10), list(z10[:9, :]))
+    seen: set[tuple[str, bool]] = set()
+    for _ in range(25):
+        g = {"k_P": rng.uniform(1, 300), "k_D": rng.uniform(1, 60), "k_F": rng.uniform(0, 1),
+             "k_I": rng.uniform(1, 40)}
+        r = rng.uniform(0.5, 30)
+        vals = {**_sym(g), S.k: 1e3, S.rho: r}
+        num = (S.is_positive_definite(S.numeric(S.pid_P(s_b), vals))
+               and S.is_positive_definite(S.numeric(Vq, vals)))
+        assert S.holds(S.pid_asymptotic_conditions(g, 1e3, r, lM)) == num
+        seen.add(("pid", num))
+        a_, b_ = rng.uniform(1, 100), rng.uniform(1, 100)
+        vals = {**_sym(g), S.k: 1e3, S.alpha: a_, S.beta: b_}
+        num = (S.is_positive_definite(S.numeric(S.output_feedback_S(s_b), vals))
+               and S.is_positive_definite(S.numeric(Vq2, vals)))
+        assert S.holds(S.output_feedback_conditions(g, 1e3, a_, b_, lM)) == num
+        seen.add(("of", num))
+    assert len(seen) == 4

@@ -262,14 +262,10 @@ def passivity_reference(s: Setting, x: sp.Matrix, x_dot: sp.Matrix, xi: sp.Matri
     return r, r_dot
 
 
-def passivity_law(s: Setting, x: sp.Matrix, x_dot: sp.Matrix, r: sp.Matrix, r_dot: sp.Matrix,
-                  B_hat: sp.Matrix | None = None, C_hat: sp.Matrix | None = None,
-                  g_hat: sp.Matrix | None = None) -> sp.Matrix:
-    """(28) u = B^ r' + C^ r + g^ - k_D (x' - r) + f (exact estimates by default)."""
-    B_hat = s.B if B_hat is None else B_hat
-    C_hat = s.C if C_hat is None else C_hat
-    g_hat = s.g if g_hat is None else g_hat
-    return B_hat * r_dot + C_hat * r + g_hat - k_D * (x_dot - r) + s.force(x)
+def passivity_law(s: Setting, x: sp.Matrix, x_dot: sp.Matrix, r: sp.Matrix, r_dot: sp.Matrix
+                  ) -> sp.Matrix:
+    """(28) with exact estimates: u = B r' + C r + g - k_D (x' - r) + f."""
+    return s.B * r_dot + s.C * r + s.g - k_D * (x_dot - r) + s.force(x)
 
 
 def parameter_linear_model(p: int = 2) -> tuple[Setting, sp.Matrix, sp.Matrix, sp.Matrix]:
