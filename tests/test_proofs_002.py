@@ -95,13 +95,17 @@ def test_inverse_dynamics_composes_to_18_22_23_and_decouples_to_25_27():
 
 def test_inverse_dynamics_characteristic_polynomial_is_independent_of_n():
     """det of the unforced (23) in [int x, x, x', x'']: s^2 (m_d s^2 + k_D s + k_P)^2 times
-    the (27) cubic, / m_d^3 (s^2: the in-plane integral); no trace of n (a, b, c)."""
-    residual, errors = S.inverse_dynamics_unforced(tracking())
-    poly = characteristic_polynomial(error_dynamics(residual, errors), s_)
+    the (27) cubic, / m_d^3 (s^2: the in-plane integral), the same for two planes ((25)-(27)
+    prove it for any n)."""
     expected = (s_**2 * (S.m_d * s_**2 + S.k_D * s_ + S.k_P)**2 * S.normal_polynomial(s_)
                 / S.m_d**3)
-    assert vanishes(sp.expand(poly - expected))
-    assert not vanishes(sp.expand(poly - expected.xreplace({S.k_F: 2 * S.k_F})))
+    for frame in [(sp.Rational(1, 3), sp.Rational(-2, 7), sp.Rational(5, 4)),
+                  (sp.Rational(-3, 2), sp.Rational(1, 5), sp.Rational(2, 9))]:
+        s = dataclasses.replace(tracking(), R=S.contact_frame(*frame))
+        residual, errors = S.inverse_dynamics_unforced(s)
+        poly = characteristic_polynomial(error_dynamics(residual, errors), s_)
+        assert vanishes(sp.expand(poly - expected))
+        assert not vanishes(sp.expand(poly - expected.xreplace({S.k_F: 2 * S.k_F})))
 
 
 def test_inverse_dynamics_equilibrium_is_44_with_xi_e():
@@ -223,6 +227,26 @@ def test_erratum_42_read_with_21_is_destabilising(reading):
         {m_: 2, S.k: 1e3, S.k_D: 30, S.lambda_1: 10, S.lambda_2: 0.5})
     roots = np.roots([float(c) for c in sp.Poly(poly, s_).all_coeffs()])
     assert (roots.real.max() > 5) == (reading == "printed_with_21")
+
+
+def test_pi_force_compensator_double_zero_and_region():
+    """k_f = lambda_2 + lambda_3 / s: h(s) has a double zero at 0 (h(s) / s^2 finite at 0), g
+    and h share s^3 + lambda_1 s^2 + k lambda_2 s + k lambda_3; the region lambda_1 lambda_2 >
+    lambda_3 agrees with the poles' real parts at k in {1e3, 1e5}."""
+    g_s, h_s = S.pi_force_compensator(s_)
+    assert sp.limit(h_s / s_**2, s_, 0) == 1 / (S.k * S.lambda_3) * S.lambda_1
+    den = s_**3 + S.lambda_1 * s_**2 + S.k * S.lambda_2 * s_ + S.k * S.lambda_3
+    assert sp.simplify(h_s - s_**2 * (s_ + S.lambda_1) / den) == 0
+    assert sp.simplify(g_s - s_**2 / den) == 0
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        g = {"k_D": 10.0, "lambda_1": rng.uniform(0.1, 20), "lambda_2": rng.uniform(0.01, 1),
+             "lambda_3": rng.uniform(0.01, 10)}
+        for kk in (1e3, 1e5):
+            poles = np.roots([1, g["lambda_1"], kk * g["lambda_2"], kk * g["lambda_3"]])
+            assert S.holds(S.passivity_pi_hurwitz(g, kk)) == (poles.real.max() < 0)
+            assert S.holds(S.passivity_pi_hurwitz(g, kk)) == (
+                g["lambda_1"] * g["lambda_2"] > g["lambda_3"])
 
 
 GAINS_PB = {"k_D": 30.0, "lambda_1": 12.0, "lambda_2": 0.05}
@@ -362,14 +386,15 @@ def test_pid_exponential_conditions_match_numeric_Q_and_W_dot():
     s_b = _num_setting(np.eye(3) * b)
     z = sp.Matrix([*S.vec("xdot"), *S.vec("eps"), sp.Symbol("w", real=True)])
     Wq = quadratic_form_matrix(-S.pid_W_dot_claimed(s_b, z), list(z))
+    args = [S.k_P, S.k_D, S.k_F, S.k_I, S.k, S.delta, S.gamma]
+    Q_f, W_f = _lam(S.pid_Q(s_b), args), _lam(Wq, args)
     seen = set()
     for _ in range(30):
         g = {"k_P": rng.uniform(1, 300), "k_D": rng.uniform(1, 60), "k_F": rng.uniform(0, 1),
              "k_I": rng.uniform(0.1, 10)}
         d_, gm = rng.uniform(0.01, 10), rng.uniform(0.0, 0.05)
-        vals = {**_sym(g), S.k: 1e3, S.delta: d_, S.gamma: gm}
-        numeric = (S.is_positive_definite(S.numeric(S.pid_Q(s_b), vals))
-                   and S.is_positive_definite(S.numeric(Wq, vals)))
+        v = (*g.values(), 1e3, d_, gm)
+        numeric = S.is_positive_definite(Q_f(*v)) and S.is_positive_definite(W_f(*v))
         assert S.holds(S.pid_exponential_conditions(g, 1e3, d_, gm, b)) == numeric
         seen.add(numeric)
     assert seen == {True, False}
@@ -424,15 +449,14 @@ def test_output_feedback_conditions_against_eigenvalues():
     k in {1e3, 1e5} (k-independent)."""
     rng = np.random.default_rng(6)
     m = 2.0
-    H_sym = S.output_feedback_H(_num_setting(np.eye(3) * m))
+    H_f = _lam(S.output_feedback_H(_num_setting(np.eye(3) * m)),
+               [S.k_P, S.k_D, S.k_F, S.k_I, S.k, S.alpha, S.beta, S.k_phi])
     z = sp.Matrix([*S.vec("ed"), *S.vec("e"), *S.vec("vz"), sp.Symbol("y", real=True)])
     for _ in range(20):
         g = {"k_P": rng.uniform(1, 400), "k_D": rng.uniform(1, 60), "k_F": rng.uniform(-1, 1),
              "k_I": rng.uniform(1, 100)}
         a_, b_ = rng.uniform(1, 80), rng.uniform(1, 80)
-        vals = {**_sym(g), S.k: 1e3, S.alpha: a_, S.beta: b_,
-                S.k_phi: g["k_D"] * g["k_I"] / g["k_P"]}
-        H = S.numeric(H_sym, vals)
+        H = H_f(*g.values(), 1e3, a_, b_, g["k_D"] * g["k_I"] / g["k_P"])
         assert S.holds(S.output_feedback_hurwitz(g, 1e3, m, a_, b_)) == S.is_stable(H)
     lambda_M = 3.0
     assert S.holds(S.output_feedback_conditions(GAINS_OF, 1e3, ALPHA, BETA, lambda_M))
@@ -523,6 +547,12 @@ def _exact(a: np.ndarray) -> sp.Matrix:
     return sp.Matrix(a.tolist()).applyfunc(sp.Rational)
 
 
+def _lam(M: sp.MatrixBase, symbols: list[sp.Symbol]):
+    """M as a numpy function of ``symbols`` (for loops over seeded gains)."""
+    f = sp.lambdify(symbols, sp.Matrix(M), "numpy")
+    return lambda *v: np.array(f(*v), dtype=float)
+
+
 def _unit(rng: np.random.Generator) -> np.ndarray:
     n = rng.normal(size=3)
     return n / np.linalg.norm(n)
@@ -603,7 +633,8 @@ def _prediction_error(A, dev0, ts, devs):
 
 def test_simulated_inverse_dynamics_follows_the_derived_loop():
     """(17), (19)-(21) simulated on (1) (constant B, gravity) tracking a circle: the deviation
-    from (44) with xi_e = (k_P d / k_I) n equals expm(A t) of the derived A to 1e-8 over 0.5 s."""
+    from (44) with xi_e = (k_P d / k_I) n equals expm(A t) of the derived A to 1e-8 over 0.5 s;
+    at 4 s the state is on (44), (47)."""
     g = GAINS_ID
     d = F_D / K_NUM + N_NUM @ X0 - N_NUM @ _circle(0)[0]
     xi_e = g["k_P"] * d / g["k_I"] * N_NUM
@@ -624,6 +655,10 @@ def test_simulated_inverse_dynamics_follows_the_derived_loop():
     A = S.numeric(S.inverse_dynamics_state_space(_setting_num())[0], {**_sym(g), S.k: K_NUM})
     assert _prediction_error(A, devs[0], ts, devs) < 1e-8
     assert np.abs(devs[0]).max() > 1e-3
+    _, ys = _simulate(lambda t, y: rhs(t + 0.5, y), ys[-1], 3.5, n=2, dt=1e-3)  # to t = 4 s
+    x_d = _circle(4.0)[0]
+    assert np.abs(ys[-1][:3] - _x_e(x_d)).max() < 1e-8                             # (44)
+    assert np.abs(_force(ys[-1][:3]) - F_D * N_NUM).max() < 1e-5                   # (47)
 
 
 @pytest.mark.parametrize("reading", S.READINGS)
@@ -743,7 +778,7 @@ def test_simulated_adaptive_gravity_66_converges_and_W_prime_decreases():
         return np.concatenate([x_dot, x_ddot, Df, [th_dot]])
 
     y0 = np.concatenate([X_D_REG, np.zeros(6), [1.0]])
-    ts, ys = _simulate(rhs, y0, 30.0, n=601, dt=1e-3)
+    ts, ys = _simulate(rhs, y0, 30.0, n=601, dt=2e-3)
     s_b = _num_setting(B)
     Q = S.numeric(S.pid_Q(s_b), {**_sym(g), S.k: K_NUM, S.delta: delta_, S.gamma: gm})
     assert S.is_positive_definite(Q)
@@ -797,7 +832,8 @@ def test_simulated_adaptive_passivity_41_V_identity():
 def test_simulated_output_feedback_follows_H(phi0):
     """(69) with the filters (68), (70) simulated on (1) (velocity never measured): with
     v(0) = 0, phi(0) = (beta / alpha) Delta f(0), z' = (e', e, v, y) equals expm(H t) z'(0) (78)
-    to 1e-8 over 0.5 s; with the printed phi(0) = beta Delta f(0) it does not (> 1e-4)."""
+    to 1e-8 over 0.5 s; with the printed phi(0) = beta Delta f(0) it does not (> 1e-4). Both
+    reach (44), (47) by t = 8.5 s (the defect q of (71) decays as e^(-alpha t))."""
     g = GAINS_OF
     kphi = g["k_D"] * g["k_I"] / g["k_P"]                                          # (83)
     d = F_D / K_NUM + N_NUM @ (X0 - X_D_REG)
@@ -826,6 +862,10 @@ def test_simulated_output_feedback_follows_H(phi0):
                   {**_sym(g), S.k: K_NUM, S.alpha: ALPHA, S.beta: BETA, S.k_phi: kphi})
     err = _prediction_error(H, zs[0], ts, zs)
     assert (err < 1e-8) if phi0 == "beta/alpha" else (err > 1e-4)
+    # either way the loop reaches (44), (47): the defect of (71) decays at the rate alpha
+    _, ys = _simulate(rhs, ys[-1], 8.0, n=2, dt=1e-3)
+    assert np.abs(ys[-1][:3] - _x_e(X_D_REG)).max() < 1e-8
+    assert np.abs(_force(ys[-1][:3]) - F_D * N_NUM).max() < 1e-5
 
 
 def test_lyapunov_conditions_are_exact_at_B_lambda_M():

@@ -3,13 +3,14 @@ four schemes composed from the model (1) and the plane (14)-(16), their equilibr
 forms, Lyapunov matrices and derivatives, and the conditions on the gains.
 
 Gain conditions (each a list of sympy relations ``expr > 0``; all True <=> the condition holds;
-``gains`` maps the paper's names "m_d", "k_P", "k_D", "k_F", "k_I", "lambda_1", "lambda_2" to
-numbers or symbols; ``k`` the plane's stiffness; ``lambda_M`` the bound (5) of B):
+``gains`` maps the paper's names "m_d", "k_P", "k_D", "k_F", "k_I", "lambda_1", "lambda_2",
+"lambda_3" to numbers or symbols; ``k`` the plane's stiffness; ``lambda_M`` the bound (5) of B):
 
     inverse_dynamics_hurwitz(gains, k)                 (22)-(27), N&S, any B (exact model)
     normal_dynamics_hurwitz(gains, k)                  (27) alone, N&S
     inverse_dynamics_for_every_k(gains)                N&S for (27) Hurwitz at every k > 0
     passivity_hurwitz(gains, k)                        (32)+(37)-(40) known parameters, N&S
+    passivity_pi_hurwitz(gains, k)                     the same with k_f = lambda_2 + lambda_3/s
     pid_hurwitz(gains, k, m)                           (56)-(57) linearised at B(x_e) = m I, N&S
     pid_asymptotic_conditions(gains, k, rho, lambda_M) P (59) > 0 and -V' > 0 for every
                                                        B <= lambda_M I; sufficient
@@ -43,6 +44,7 @@ flow keeps since Delta f is along n.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -61,11 +63,12 @@ Gains = Mapping[str, object]
 
 k, f_d, t = sp.symbols("k f_d t", real=True)
 m_d, k_P, k_D, k_F, k_I = sp.symbols("m_d k_P k_D k_F k_I", real=True)
-lambda_1, lambda_2, rho, delta, gamma = sp.symbols("lambda_1 lambda_2 rho delta gamma", real=True)
+lambda_1, lambda_2, lambda_3 = sp.symbols("lambda_1 lambda_2 lambda_3", real=True)
+rho, delta, gamma = sp.symbols("rho delta gamma", real=True)
 alpha, beta, nu, k_phi = sp.symbols("alpha beta nu k_phi", real=True)
 k_F1 = 1 + k_F                                                           # k'_F after (57)
 SYMBOLS = {"m_d": m_d, "k_P": k_P, "k_D": k_D, "k_F": k_F, "k_I": k_I, "lambda_1": lambda_1,
-           "lambda_2": lambda_2}
+           "lambda_2": lambda_2, "lambda_3": lambda_3}
 
 
 def vec(name: str, size: int = 3) -> sp.Matrix:
@@ -392,6 +395,26 @@ def passivity_hurwitz(gains: Gains, stiffness: object) -> list[sp.Basic]:
                                           s_)])
 
 
+def pi_force_compensator(sym: sp.Symbol) -> tuple[sp.Expr, sp.Expr]:
+    """(g(s), h(s)) of (38)-(39) for k_x = lambda_1, k_f = lambda_2 + lambda_3 / s (the PI
+    force action after (47)): h = s^2 (s + lambda_1) / (s^3 + lambda_1 s^2 + k lambda_2 s +
+    k lambda_3), a double zero at the origin (a ramp in x_dn rejected)."""
+    kf = lambda_2 + lambda_3 / sym
+    den = sym**2 + lambda_1 * sym + k * kf
+    return sp.cancel(sym / den), sp.cancel(sym * (sym + lambda_1) / den)
+
+
+def passivity_pi_hurwitz(gains: Gains, stiffness: object) -> list[sp.Basic]:
+    """N&S for g(s), h(s) of ``pi_force_compensator`` (and 1/(s + lambda_1)) to be stable:
+    lambda_1 > 0, k (lambda_1 lambda_2 - lambda_3) > 0, k lambda_3 > 0 (with k_D > 0): k
+    cancels from the region (k > 0)."""
+    s_ = sp.Symbol("s")
+    sub = _values(gains, {k: stiffness})
+    den = s_**3 + lambda_1 * s_**2 + k * lambda_2 * s_ + k * lambda_3
+    return _positive([k_D.xreplace(sub), lambda_1.xreplace(sub),
+                      *hurwitz_conditions(den.xreplace(sub), s_)])
+
+
 # --- 5.1 PID regulation (48)-(67) --------------------------------------------------------------
 
 def pid_law(s: Setting, x: sp.Matrix, x_dot: sp.Matrix, xi: sp.Matrix,
@@ -594,16 +617,20 @@ def pid_exponential_conditions(gains: Gains, stiffness: object, delta_: object,
     normal blocks): N&S for W to certify local exponential stability at that B; for a B(x)
     between lambda_m I and lambda_M I only sufficient when checked numerically on B(x)
     (``is_positive_definite``). Involves k_P and k."""
-    bs = B_SCALAR
-    Q, Wd, _ = pid_exponential_matrices(bs)
+    sub = _values(gains, {k: stiffness, delta: delta_, gamma: gamma_, B_SCALAR: b})
+    return _positive([c.xreplace(sub) for c in _pid_exponential_minors()])
+
+
+@functools.cache
+def _pid_exponential_minors() -> tuple[sp.Expr, ...]:
+    Q, Wd, _ = pid_exponential_matrices(B_SCALAR)
     order = [0, 3, 1, 4, 2, 5, 6]             # (x'_1, eps_1), (x'_2, eps_2), (x'_n, eps_n, w)
     conds: list[sp.Expr] = []
     for M in (Q, Wd):
         Mp = M.extract(order, order)
         for block in (Mp[:2, :2], Mp[4:, 4:]):
             conds += sylvester_conditions(block)
-    sub = _values(gains, {k: stiffness, delta: delta_, gamma: gamma_, bs: b})
-    return _positive([c.xreplace(sub) for c in conds])
+    return tuple(conds)
 
 
 # --- 5.2 output feedback (68)-(83) -------------------------------------------------------------
@@ -687,11 +714,15 @@ def output_feedback_hurwitz(gains: Gains, stiffness: object, m: object, alpha_: 
     """N&S for (77)-(78) linearised at B(x_e) = m I with k_phi of (83): tangent
     (m s^2 + k_P)(s + alpha) + k_D beta s, normal s (s + alpha)(m s^2 + k_P) + k_D beta s^2 +
     k ((k'_F s + k_I)(s + alpha) - k_phi beta s) Hurwitz."""
+    sub = _values(gains, {k: stiffness, m_d: m, alpha: alpha_, beta: beta_})
+    return _positive([c.xreplace(sub) for c in _output_feedback_minors()])
+
+
+@functools.cache
+def _output_feedback_minors() -> tuple[sp.Expr, ...]:
     s_ = sp.Symbol("s")
     tangent, normal = output_feedback_polynomials(s_)
-    sub = _values(gains, {k: stiffness, m_d: m, alpha: alpha_, beta: beta_})
-    return _positive([c.xreplace(sub) for c in (*hurwitz_conditions(tangent, s_),
-                                                *hurwitz_conditions(normal, s_))])
+    return (*hurwitz_conditions(tangent, s_), *hurwitz_conditions(normal, s_))
 
 
 def output_feedback_polynomials(s_: sp.Symbol) -> tuple[sp.Expr, sp.Expr]:
@@ -836,7 +867,8 @@ __all__ = ["B_SCALAR", "READINGS", "SYMBOLS", "Setting", "b_rates", "contact_fra
            "output_feedback_S", "output_feedback_V_dot_claimed", "output_feedback_conditions",
            "output_feedback_hurwitz", "output_feedback_polynomials", "output_feedback_state",
            "parameter_linear_model", "restrict", "passivity_V_dot", "passivity_claims",
-           "passivity_hurwitz", "passivity_law", "passivity_polynomial", "passivity_reference",
+           "passivity_hurwitz", "passivity_law", "passivity_pi_hurwitz",
+           "pi_force_compensator", "passivity_polynomial", "passivity_reference",
            "passivity_state_space", "pid_F", "pid_F_printed_rows", "pid_P", "pid_Q",
            "pid_V_dot_claimed", "pid_W_dot_claimed", "pid_adaptive_W_dot",
            "pid_asymptotic_conditions", "pid_asymptotic_gain_condition", "pid_asymptotic_rho",
