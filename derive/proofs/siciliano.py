@@ -575,10 +575,11 @@ def pid_asymptotic_conditions(gains: Gains, stiffness: object, rho_: object,
     k_P + rho k_D - rho^2 lambda_M, rho (k_P + rho k_D - rho^2 lambda_M + k'_F k) - k_I k  (P)
     with rho > 0."""
     sub = _values(gains, {k: stiffness, rho: rho_})
-    a = k_P + rho * k_D - rho**2 * sp.Symbol("lM")
-    conds = [rho, k_D - rho * sp.Symbol("lM"), rho * k_P, rho * k_P + k * (rho * k_F1 - k_I),
+    lM = sp.sympify(lambda_M)
+    a = k_P + rho * k_D - rho**2 * lM
+    conds = [rho, k_D - rho * lM, rho * k_P, rho * k_P + k * (rho * k_F1 - k_I),
              a, rho * (a + k_F1 * k) - k_I * k]
-    return _positive([c.xreplace({sp.Symbol("lM"): lambda_M}).xreplace(sub) for c in conds])
+    return _positive([c.xreplace(sub) for c in conds])
 
 
 def pid_asymptotic_gain_condition(gains: Gains, lambda_M: object) -> list[sp.Basic]:
@@ -588,8 +589,7 @@ def pid_asymptotic_gain_condition(gains: Gains, lambda_M: object) -> list[sp.Bas
     remark after (61)), dependent on lambda_M (5)."""
     sub = _values(gains)
     return _positive([k_P.xreplace(sub), k_D.xreplace(sub), k_I.xreplace(sub),
-                      (k_D * k_F1 - k_I * sp.Symbol("lM")).xreplace(
-                          {sp.Symbol("lM"): lambda_M}).xreplace(sub)])
+                      (k_D * k_F1 - k_I * sp.sympify(lambda_M)).xreplace(sub)])
 
 
 def pid_asymptotic_rho(gains: Gains, lambda_M: float) -> float:
@@ -744,14 +744,14 @@ def output_feedback_conditions(gains: Gains, stiffness: object, alpha_: object,
       S:     k'_F k > 0, k_P - rho_1^2 lambda_M > 0,
              k_P k_D / beta - lambda_M rho_1^2 (k_P rho_2^2 + k_D / beta) > 0.
     k enters only through k'_F k > 0 (the paper's remark after (83))."""
-    lM = sp.Symbol("lM")
+    lM = sp.sympify(lambda_M)
     r1, r2 = k_I / k_F1, k_D / k_P
     a, b = r1 * (beta * r2 - 1), k_D * (alpha / beta - r1 * r2)
     c = alpha * r1 * r2
     conds = [r1 * k_P, a, b, 4 * a * b - c**2 * lM, k_F1 * k, k_P - r1**2 * lM,
              k_P * k_D / beta - lM * r1**2 * (k_P * r2**2 + k_D / beta)]
     sub = _values(gains, {k: stiffness, alpha: alpha_, beta: beta_})
-    return _positive([cc.xreplace({lM: lambda_M}).xreplace(sub) for cc in conds])
+    return _positive([cc.xreplace(sub) for cc in conds])
 
 
 # --- numeric verdicts ------------------------------------------------------------------------
