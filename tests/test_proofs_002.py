@@ -871,7 +871,8 @@ def test_simulated_output_feedback_follows_H(phi0):
 def test_lyapunov_conditions_are_exact_at_B_lambda_M():
     """At B = lambda_M I (the worst case of B <= lambda_M I) pid_asymptotic_conditions and
     output_feedback_conditions equal the numeric positive definiteness of P (59) with the
-    quadratic part of -V', and of S (80) with that of -V'' (seeded gains, both verdicts met)."""
+    quadratic part of -V', and of S (80) with that of -V'' (seeded gains, both verdicts met);
+    where output_feedback_necessary fails, -V'' is indefinite for a small and a random B."""
     rng = np.random.default_rng(7)
     lM = 2.5
     s_b = _num_setting(np.eye(3) * lM)
@@ -895,4 +896,12 @@ def test_lyapunov_conditions_are_exact_at_B_lambda_M():
                and S.is_positive_definite(S.numeric(Vq2, vals)))
         assert S.holds(S.output_feedback_conditions(g, 1e3, a_, b_, lM)) == num
         seen.add(("of", num))
-    assert len(seen) == 4
+        if not S.holds(S.output_feedback_necessary(g, a_, b_)):   # then no B can help
+            seen.add(("necessary fails", True))
+            for B in (np.eye(3) * 0.01, _random_spd(rng, 10.0)):
+                Vq_B = quadratic_form_matrix(
+                    -S.output_feedback_V_dot_claimed(_num_setting(B), z10), list(z10[:9, :]))
+                assert not S.is_positive_definite(S.numeric(Vq_B, vals))
+        elif num:
+            assert S.holds(S.output_feedback_necessary(g, a_, b_))
+    assert len(seen) == 5

@@ -20,6 +20,7 @@ Gain conditions (each a list of sympy relations ``expr > 0``; all True <=> the c
     output_feedback_hurwitz(gains, k, m, alpha, beta)  (77)-(78) linearised at B = m I, N&S
     output_feedback_conditions(gains, k, alpha, beta, lambda_M)  S (80) > 0, -V'' > 0 for
                                                        every B <= lambda_M I; sufficient
+    output_feedback_necessary(gains, alpha, beta)      necessary for that certificate, any B
 
 and numeric verdicts (bool, N&S for local exponential stability; B = B(x_e) (3 x 3 SPD), n the
 unit normal, numpy arrays):
@@ -734,6 +735,16 @@ def output_feedback_polynomials(s_: sp.Symbol) -> tuple[sp.Expr, sp.Expr]:
     return tangent, normal
 
 
+def output_feedback_necessary(gains: Gains, alpha_: object, beta_: object) -> list[sp.Basic]:
+    """Necessary for -V'' > 0 (quadratic part) with S (80) at any B: a > 0 (e' alone) and b > 0
+    (v alone), i.e. beta k_D / k_P > 1 and alpha k_P (1 + k_F) / (beta k_D k_I) > 1 (with
+    k_I, k_P, k'_F > 0); input-only, so a controller can check it."""
+    r1, r2 = k_I / k_F1, k_D / k_P
+    sub = _values(gains, {alpha: alpha_, beta: beta_})
+    return _positive([e.xreplace(sub) for e in (k_I, k_P, k_F1, beta * r2 - 1,
+                                                alpha / (beta * r1 * r2) - 1)])
+
+
 def output_feedback_conditions(gains: Gains, stiffness: object, alpha_: object,
                                beta_: object, lambda_M: object) -> list[sp.Basic]:
     """S (80) > 0 and -V'' > 0 (quadratic part in e', e, v) for every B with B <= lambda_M I:
@@ -865,7 +876,8 @@ __all__ = ["B_SCALAR", "READINGS", "SYMBOLS", "Setting", "b_rates", "contact_fra
            "pid_F_numeric",
            "lyapunov_derivative", "normal_polynomial", "numeric", "output_feedback_H",
            "output_feedback_S", "output_feedback_V_dot_claimed", "output_feedback_conditions",
-           "output_feedback_hurwitz", "output_feedback_polynomials", "output_feedback_state",
+           "output_feedback_hurwitz", "output_feedback_necessary", "output_feedback_polynomials",
+           "output_feedback_state",
            "parameter_linear_model", "restrict", "passivity_V_dot", "passivity_claims",
            "passivity_hurwitz", "passivity_law", "passivity_pi_hurwitz",
            "pi_force_compensator", "passivity_polynomial", "passivity_reference",
