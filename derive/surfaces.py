@@ -14,7 +14,14 @@ the Cartesian robot of 001 Example 1). Configuration time (sympy):
   ``linalg.householder_complement``);
 - the inverse u(X) in closed form when every parameter appears alone and affinely in some
   component of phi (u_j = (X_i - c) / a), otherwise a fixed-iteration Gauss-Newton solve in the
-  generated code.
+  generated code;
+- ``unilateral``: which columns of B are one-sided contacts (the tool presses on a plane or a
+  sphere and cannot pull): ``true`` (every column), ``false`` (none, the default: Cole's
+  constraint X = phi(u) is bilateral, as the peg in its hole of Example 1) or one boolean per
+  column. Sign convention: f_c = B lambda is the force the robot applies to the surface (001
+  (8)), so a unilateral column of B points where the tool presses (into the surface) and
+  lambda_d >= 0 on it; the laws refuse lambda_d < 0 there. It needs explicit ``normals``:
+  the sign of a computed column (sympy's null space, a Householder complement) is arbitrary.
 
 ``to_casadi`` turns the sympy expressions into SX.
 """
@@ -34,7 +41,8 @@ SPACES = {"pose": 6, "position": 3}
 RANK_TOLERANCE = 1e-8
 DOMAIN_SAMPLES = 200
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_KEYS = {"space", "parameters", "constants", "phi", "normals", "domain", "inverse"}
+_KEYS = {"space", "parameters", "constants", "phi", "normals", "domain", "inverse",
+         "unilateral"}
 _CASADI = {"sin": cs.sin, "cos": cs.cos, "tan": cs.tan, "asin": cs.asin, "acos": cs.acos,
            "atan": cs.atan, "atan2": cs.atan2, "sinh": cs.sinh, "cosh": cs.cosh,
            "tanh": cs.tanh, "exp": cs.exp, "log": cs.log, "sqrt": cs.sqrt, "Abs": cs.fabs}
@@ -50,7 +58,8 @@ class SurfaceSpec:
 
     ``u``: the parameter symbols; ``phi`` (m x 1), ``J_r`` (m x r), ``B`` (m x (m - r), unit
     columns, or None for "numeric"): sympy matrices with the constants substituted;
-    ``inverse``: sympy expressions of u in the symbols ``X`` (closed form) or None.
+    ``inverse``: sympy expressions of u in the symbols ``X`` (closed form) or None;
+    ``unilateral``: per column of B, whether lambda_k >= 0 is required (the module docstring).
     """
 
     space: str
@@ -62,6 +71,7 @@ class SurfaceSpec:
     inverse: tuple[sp.Expr, ...] | None
     domain: tuple[tuple[float, float], ...]
     source: Mapping[str, Any]
+    unilateral: tuple[bool, ...] = ()
 
     @property
     def m(self) -> int:
@@ -211,7 +221,8 @@ def parse_surface(table: Mapping[str, Any], where: str = "surface") -> SurfaceSp
     if inverse_mode == "closed_form" and inverse is None:
         raise SurfaceError(f"{where}.inverse: no closed form (a parameter does not appear alone "
                            "and affinely in a component of phi); use 'gauss_newton'")
-    spec = SurfaceSpec(space, u, X, phi, J_r, B, inverse, domain, dict(table))
+    unilateral = _unilateral(table, m - r, normals, where)
+    spec = SurfaceSpec(space, u, X, phi, J_r, B, inverse, domain, dict(table), unilateral)
     try:
         _check_domain(spec, where)
     except _NormalsFailed:
@@ -219,9 +230,29 @@ def parse_surface(table: Mapping[str, Any], where: str = "surface") -> SurfaceSp
             raise
         # sympy's null space divides by something that vanishes in the domain: leave B to
         # the generated code (Householder complement of J_r)
-        spec = SurfaceSpec(space, u, X, phi, J_r, None, inverse, domain, dict(table))
+        spec = SurfaceSpec(space, u, X, phi, J_r, None, inverse, domain, dict(table),
+                           unilateral)
         _check_domain(spec, where)
     return spec
+
+
+def _unilateral(table: Mapping[str, Any], k: int, normals: Any, where: str
+                ) -> tuple[bool, ...]:
+    """``unilateral``: a boolean, or one per column of B (k = m - r); explicit normals needed
+    for any true entry."""
+    value = table.get("unilateral", False)
+    if isinstance(value, bool):
+        flags = (value,) * k
+    elif isinstance(value, list) and len(value) == k and all(isinstance(x, bool) for x in value):
+        flags = tuple(value)
+    else:
+        raise SurfaceError(f"{where}.unilateral: true, false or {k} booleans (one per column "
+                           f"of B) expected, got {value!r}")
+    if any(flags) and not isinstance(normals, list):
+        raise SurfaceError(f"{where}.unilateral: needs explicit '{where}.normals' (the sign of "
+                           "a computed column of B is arbitrary, so lambda >= 0 would mean "
+                           "nothing)")
+    return flags
 
 
 class _NormalsFailed(SurfaceError):
@@ -287,6 +318,7 @@ def describe(spec: SurfaceSpec) -> dict[str, Any]:
              [[str(e) for e in row] for row in spec.B.tolist()],
         "inverse": "gauss_newton" if spec.inverse is None else [str(e) for e in spec.inverse],
         "domain": [list(d) for d in spec.domain],
+        "unilateral": list(spec.unilateral),
     }
 
 

@@ -48,6 +48,10 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
     inertia = [["I_c"]]                # B_E(s_D); bias = ["b_c*theta_dot"] for n_E
     parameters = { I_c = 0.02, b_c = 0.1 }
 
+    [safety]                           # optional
+    residual_tolerance = 1e-3          # m, rad: above it a residual output returns OFF_MODEL
+                                       #   (default: contract.RESIDUAL_TOLERANCE)
+
     [codegen]
     functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 
@@ -75,11 +79,12 @@ from .surfaces import SurfaceError, SurfaceSpec, parse_surface
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 _TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "environment",
-             "codegen"}
+             "safety", "codegen"}
 _ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload",
                "effort_limits", "damping", "torque_rate_limit"}
 _PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
+_SAFETY_KEYS = {"residual_tolerance"}
 
 
 @dataclass(frozen=True)
@@ -103,6 +108,7 @@ class Task:
     effort_limits: tuple[tuple[str, float], ...] = ()  # (joint, N m|N): overrides the URDF
     damping: float | tuple[tuple[str, float], ...] | None = None  # D of tau_safe; None: default
     torque_rate_limit: float | None = None  # N m/s|N/s; None: no rate limit
+    residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
 
     @property
     def functions_field(self) -> str:
@@ -218,6 +224,22 @@ def _saturation(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, An
     return result
 
 
+def _safety(data: dict[str, Any], path: Path) -> dict[str, Any]:
+    """The [safety] table: residual_tolerance (> 0, finite)."""
+    if "safety" not in data:
+        return {}
+    table = _get(data, "safety", dict, "", path)
+    _check_keys(table, _SAFETY_KEYS, "safety.", path)
+    result: dict[str, Any] = {}
+    if "residual_tolerance" in table:
+        number = _number(table["residual_tolerance"], "safety.residual_tolerance", path)
+        if not 0 < number < float("inf"):
+            raise TaskError(f"{path}: field 'safety.residual_tolerance' must be > 0 and finite, "
+                            f"got {table['residual_tolerance']!r}")
+        result["residual_tolerance"] = number
+    return result
+
+
 def load_task(path: str | Path) -> Task:
     """Read and validate a task file; builds the robot model (Pinocchio) on the way. The
     function list is checked against the derivations by ``schemes.check_task``."""
@@ -264,6 +286,7 @@ def load_task(path: str | Path) -> Task:
     except ModelError as exc:
         raise TaskError(f"{path}: robot: {exc}") from exc
     saturation = _saturation(robot_table, robot, path)
+    safety = _safety(data, path)
 
     contact = None
     if "contact" in data:
@@ -315,6 +338,7 @@ def load_task(path: str | Path) -> Task:
         environment=environment,
         path=str(path),
         **saturation,
+        **safety,
     )
 
 

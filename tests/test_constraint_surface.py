@@ -162,6 +162,7 @@ def test_theorem_3_identities_19_and_23_on_the_plant(name, tasks, modules):
         u_d, u_dot_d, u_ddot_d = (s.y + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
                             rng.standard_normal(r))
         lambda_d, z = rng.standard_normal(k), rng.standard_normal(k)
+        lambda_d = np.where(task.surface.unilateral, np.abs(lambda_d), lambda_d)  # presses
         gains = {"k_p": rng.uniform(10, 200, 1), "k_v": rng.uniform(5, 30, 1),
                  "k_f": rng.uniform(1, 10, 1)}
         f_meas = 10 * rng.standard_normal(6 if task.surface.space == "pose" else 3)

@@ -30,6 +30,12 @@ at every contact.
 The object's pose is measured from the fingertips (rigid grasp): R from the triad of the first
 three contacts, x_o from their centroid, Y = (G G^T)^-1 G J q_dot; ``grasp_residual`` is the
 largest distance between a fingertip and its contact point (slip or a wrong model).
+
+Checks (docs/safety.md): ``grasp_residual`` and the surface residual |X_s - phi(u)| (the pen's
+tip off its plane) above the residual tolerance -> OFF_MODEL; s_max and margin >= 0 (a negative
+margin admits fingers that pull on the pen); ``friction_margin`` < 0 (the requested margin not
+reached within s <= s_max: the law's best, s = s_max) -> MARGIN_NOT_REACHED; lambda_d >= 0 on
+the unilateral columns of B; |cos(pitch)| of the object below EULER_PITCH_MARGIN -> SINGULAR.
 """
 
 from __future__ import annotations
@@ -58,14 +64,19 @@ from .constraint_surface import (
     PORT_E_F,
     PORT_E_R,
     PORT_LAMBDA,
+    PORT_RESIDUAL,
     PORT_U,
     PORT_U_DOT,
     PORT_Z_NEXT,
+    checked_residual,
+    euler_guard,
     guess_input,
     law_inputs,
     measure_coordinates,
+    surface_residual,
     surface_spec,
     surface_terms,
+    unilateral_condition,
 )
 
 if TYPE_CHECKING:
@@ -110,8 +121,9 @@ PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ B (λ_d + k_f z
                 frame=_FINGERTIPS)
 PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
                         "of the factorized matrices", "smallest relative Cholesky pivot (G G^T, "
-                        "J J^T, J_r^T J_r, B^T B); below the threshold the call returns "
-                        "STATUS_SINGULAR", checks=("pivot",))
+                        "J J^T, J_r^T J_r, B^T B where factorized), 0 where |cos(pitch)| of the "
+                        "object is below EULER_PITCH_MARGIN; below the threshold the call "
+                        "returns STATUS_SINGULAR", checks=("pivot",))
 
 
 def _triad(a1: cs.SX, a2: cs.SX) -> cs.SX:
@@ -146,6 +158,7 @@ class _Grasp:
         w = self.Y[3:]
         r_s = cs.mtimes(R, cs.DM(grasp.tool))
         gamma = rpy_from_rotation(R)
+        self.euler = euler_guard(gamma)
         U = cs.blockcat([[cs.SX.eye(3), -skew(r_s)], [cs.SX.zeros(3, 3), cs.SX.eye(3)]])
         self.U_bar = cs.mtimes(cs.diagcat(cs.SX.eye(3), rpy_rate_matrix_inverse(gamma)), U)
         self.U_bar_inv = cs.mtimes(
@@ -166,22 +179,25 @@ class _Grasp:
         self.sym, self.v = sym, v
 
 
-def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None) -> tuple[cs.SX, cs.SX, cs.SX]:
-    """u, u' and the pivot ratio at the measured object pose (Xdot_s = Ubar Y)."""
-    u, u_dot, _, pivot = measure_coordinates(surface_spec(task), g.X_s,
-                                             cs.mtimes(g.U_bar, g.Y), u_guess)
-    return u, u_dot, pivot
+def _measured_u(task: Task, g: _Grasp, u_guess: cs.SX | None
+                ) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
+    """u, u', phi(u) and the pivot ratio (J_r^T J_r and the Euler guard) at the measured
+    object pose (Xdot_s = Ubar Y)."""
+    u, u_dot, phi, pivot = measure_coordinates(surface_spec(task), g.X_s,
+                                               cs.mtimes(g.U_bar, g.Y), u_guess)
+    return u, u_dot, phi, min_ratio(pivot, g.euler)
 
 
 def build_grasp(task: Task) -> Derived:
-    """grasp(q, q_dot[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual):
-    Eqs. (28)-(32) at the measured hand state."""
+    """grasp(q, q_dot[, u_guess]) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual,
+    pivot_ratio): Eqs. (28)-(32) at the measured hand state; grasp_residual above the residual
+    tolerance -> OFF_MODEL; pivot_ratio of G G^T and J_r^T J_r with the Euler guard of U_bar."""
     sig = Signature("grasp")
     q = sig.input("q", task.robot.nq, PORT_Q)
     q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
     u_guess = guess_input(sig, surface_spec(task))
     g = _Grasp(task, q, q_dot)
-    u, u_dot, _ = _measured_u(task, g, u_guess)
+    u, u_dot, _, p_u = _measured_u(task, g, u_guess)
     sig.output("G", g.G, Port("1, m", "G", "G f_c = object wrench, (30), 001", "grasp matrix "
                               "(6 x 3m): object wrench at the centre of mass = G f_c",
                               frame="rows: " + _OBJECT + ", linear first; columns: "
@@ -199,7 +215,8 @@ def build_grasp(task: Task) -> Derived:
                               "[v_o; w] at the centre of mass, world axes", frame=_OBJECT))
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
-    sig.output("grasp_residual", g.residual, PORT_GRASP_RESIDUAL)
+    sig.output("grasp_residual", g.residual, checked_residual(PORT_GRASP_RESIDUAL, task))
+    sig.output("pivot_ratio", min_ratio(g.GGt.pivot_ratio, p_u), PORT_PIVOT_RATIO)
     return sig.function()
 
 
@@ -216,11 +233,14 @@ def build_hand_control(task: Task) -> Derived:
     """hand_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
     k_f, dt,
     mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
-    grasp_residual, pivot_ratio): Theorem 4, Eq. (45), for an object with inertia.
+    friction_margin, grasp_residual, residual, pivot_ratio): Theorem 4, Eq. (45), for an
+    object with inertia.
 
     f_meas: the measured wrench the tool applies to the surface (LWA at p_o); mu: friction
-    coefficient of the fingertips; margin: the smallest mu f_n - |f_t| wanted (N); s_max: the
-    largest squeeze allowed (N); margins (m): mu f_n - |f_t| of the commanded contact forces.
+    coefficient of the fingertips; margin: the smallest mu f_n - |f_t| wanted (N, >= 0); s_max:
+    the largest squeeze allowed (N, >= 0); margins (m): mu f_n - |f_t| of the commanded contact
+    forces; friction_margin = min(margins) - margin (< 0: MARGIN_NOT_REACHED, f_c the law's best
+    at s = s_max); residual = |X_s - phi(u)| (the tool point off the surface: OFF_MODEL).
     """
     spec, grasp = surface_spec(task), _grasp(task)
     robot = task.robot
@@ -231,12 +251,13 @@ def build_hand_control(task: Task) -> Derived:
     mu = sig.input("mu", 1, Port("1", "μ", "|f_t| ≤ μ f_n, Sec. 5.1, 001", "fingertip friction "
                                  "coefficient", checks=("positive",)))
     margin = sig.input("margin", 1, Port("N", "", margins_eq, "required friction margin "
-                                         "mu f_n - |f_t| per contact"))
+                                         "mu f_n - |f_t| per contact, >= 0 (a negative one "
+                                         "admits fingers that pull)", checks=("nonnegative",)))
     s_max = sig.input("s_max", 1, Port("N", "", "0 ≤ s ≤ s_max", "largest internal squeeze "
-                                       "allowed"))
+                                       "allowed, >= 0", checks=("nonnegative",)))
     g = _Grasp(task, q, q_dot)
-    u, u_dot, p_u = _measured_u(task, g, u_guess)
-    _, J_r, J_r_dot_u_dot, B = surface_terms(spec, u, u_dot)
+    u, u_dot, phi, p_u = _measured_u(task, g, u_guess)
+    _, J_r, J_r_dot_u_dot, B, _ = surface_terms(spec, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
     e_r, e_f = wrap_angles(u_d - u, spec.angle_parameters), lambda_d - lam
@@ -275,12 +296,20 @@ def build_hand_control(task: Task) -> Derived:
     sig.output("f_c", f_c, PORT_F_C)
     sig.output("squeeze", hi, Port("N", "s", "f_N = s f_sq, (45), 001", "internal force "
                                    "magnitude, f_N = s f_sq"))
-    sig.output("margins", cs.vertcat(*_friction_margins(f_c, g.normals, mu)),
+    margins = cs.vertcat(*_friction_margins(f_c, g.normals, mu))
+    sig.output("margins", margins,
                Port("N", "", margins_eq, "mu f_n - |f_t| per contact for f_c (>= 0: inside "
                     "the friction cone)", frame="one entry per fingertip"))
-    sig.output("grasp_residual", g.residual, PORT_GRASP_RESIDUAL)
+    sig.output("friction_margin", cs.mmin(margins) - margin,
+               Port("N", "", margins_eq, "min_i (mu f_n,i - |f_t,i|) - margin of f_c: < 0 when "
+                    "the requested margin is not reached with s <= s_max (then "
+                    "STATUS_MARGIN_NOT_REACHED, f_c at s = s_max)", checks=("margin",)))
+    sig.output("grasp_residual", g.residual, checked_residual(PORT_GRASP_RESIDUAL, task))
+    sig.output("residual", surface_residual(spec, g.X_s, phi),
+               checked_residual(PORT_RESIDUAL, task))
     sig.output("pivot_ratio", min_ratio(g.GGt.pivot_ratio, JJt.pivot_ratio, p_u,
                                         BtB.pivot_ratio), PORT_PIVOT_RATIO)
+    unilateral_condition(sig, spec, lambda_d)
     return sig.function()
 
 

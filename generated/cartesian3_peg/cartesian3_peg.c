@@ -461,7 +461,7 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_coordinates_work_bytes(casadi_in
 /* cartesian3_peg_surface_dynamics:(q[3],q_dot[3],u,u_dot,tau[3])->(H[3],N_cal[3],u_ddot,lambda[2],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
-  casadi_real a0, a1, a2;
+  casadi_real a0, a1;
   a0=0.;
   if (res[0]!=0) res[0][0]=a0;
   if (res[0]!=0) res[0][1]=a0;
@@ -471,13 +471,14 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[1]!=0) res[1][1]=a0;
   a0=9.8100000000000005e+00;
   if (res[1]!=0) res[1][2]=a0;
-  a2=arg[4]? arg[4][2] : 0;
-  a2=(a2-a0);
-  if (res[2]!=0) res[2][0]=a2;
-  a2=arg[4]? arg[4][0] : 0;
-  if (res[3]!=0) res[3][0]=a2;
-  a2=arg[4]? arg[4][1] : 0;
-  if (res[3]!=0) res[3][1]=a2;
+  a1=arg[4]? arg[4][2] : 0;
+  a1=(a1-a0);
+  if (res[2]!=0) res[2][0]=a1;
+  a1=arg[4]? arg[4][0] : 0;
+  if (res[3]!=0) res[3][0]=a1;
+  a1=arg[4]? arg[4][1] : 0;
+  if (res[3]!=0) res[3][1]=a1;
+  a1=1.4285714285714285e-01;
   if (res[4]!=0) res[4][0]=a1;
   return 0;
 }
@@ -1138,6 +1139,7 @@ static void cartesian3_peg_surface_coordinates_zero(cartesian3_peg_surface_coord
 }
 
 int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work) {
+  int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
   if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
@@ -1155,7 +1157,9 @@ int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordin
   work->res[3] = out->residual;
   if (cartesian3_peg_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
   if (!cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->X, 3) || !cartesian3_peg_finite(out->residual, 1)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
-  return CARTESIAN3_PEG_STATUS_OK;
+  /* degraded: the outputs are kept, the largest code wins */
+  if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;
+  return status;
 }
 
 int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work, int* status) {
@@ -1172,7 +1176,7 @@ int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_s
   for (k = 0; k < n; ++k) {
     s = cartesian3_peg_surface_coordinates_eval(&in[k], &out[k], work);
     if (status) status[k] = s;
-    if (s < worst) worst = s;
+    if (s < 0 ? s < worst : worst >= 0 && s > worst) worst = s;  /* most negative, else largest */
   }
   return worst;
 }
@@ -1352,6 +1356,7 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   if (!cartesian3_peg_finite(out->tau, 3) || !cartesian3_peg_finite(out->tau_unsaturated, 3) || !cartesian3_peg_finite(out->tau_safe, 3) || !cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->e_r, 1) || !cartesian3_peg_finite(out->e_f, 2) || !cartesian3_peg_finite(out->z_next, 2) || !cartesian3_peg_finite(out->residual, 1) || !cartesian3_peg_finite(out->pivot_ratio, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
+  if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = cartesian3_peg_cole_control_limit;
     int k, clipped = 0;

@@ -295,8 +295,9 @@ size_t cartesian3_peg_surface_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   X[3] measured pose [x; gamma] (or position)
  *       unit m, rad; frame: world position and roll-pitch-yaw angles (X coordinates); symbol X; (3), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
+ *       checked: residual
  */
 #define CARTESIAN3_PEG_SURFACE_COORDINATES_IN_Q_LEN 3
 #define CARTESIAN3_PEG_SURFACE_COORDINATES_IN_Q_DOT_LEN 3
@@ -359,7 +360,7 @@ size_t cartesian3_peg_surface_coordinates_sizeof(int which);
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[2] contact force parameters, f_c = B lambda
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
@@ -392,7 +393,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[4];
+  casadi_real w[3];
 } cartesian3_peg_surface_dynamics_workspace;
 /* Evaluate once; returns a CARTESIAN3_PEG_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -423,7 +424,7 @@ size_t cartesian3_peg_surface_dynamics_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[1] desired parameter accelerations
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
- *   lambda_d[2] desired contact force parameters
+ *   lambda_d[2] desired contact force parameters (>= 0 on the unilateral columns of B: the robot presses along them)
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
  *   f_meas[3] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol w; f_c = P^T w, (8), 001
@@ -463,9 +464,10 @@ size_t cartesian3_peg_surface_dynamics_sizeof(int which);
  *       unit N, N m; frame: coordinates on the columns of B; symbol e_f; e_f = lambda_d - lambda, (20), 001
  *   z_next[2] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */

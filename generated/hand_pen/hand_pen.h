@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   hand_pen_dynamics_eval                   <= 88 bytes
  *   hand_pen_grasp_eval                      <= 88 bytes
- *   hand_pen_hand_control_eval               <= 208 bytes
+ *   hand_pen_hand_control_eval               <= 224 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see HAND_PEN_STATUS_* below. A refusal takes precedence over a
@@ -218,7 +218,7 @@ int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pe
 /* sizeof of hand_pen_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t hand_pen_dynamics_sizeof(int which);
 
-/* ==== hand_pen_grasp(q, q_dot) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual) ====
+/* ==== hand_pen_grasp(q, q_dot) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 88 bytes.
  *
  * Inputs:
@@ -243,6 +243,10 @@ size_t hand_pen_dynamics_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit
  *       unit m; frame: world; symbol max_i |p_i - x_o - R c_i|; rigid grasp: p_i = x_o + R c_i
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (G G^T, J J^T, J_r^T J_r, B^T B where factorized), 0 where |cos(pitch)| of the object is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define HAND_PEN_GRASP_IN_Q_LEN 9
 #define HAND_PEN_GRASP_IN_Q_DOT_LEN 9
@@ -260,6 +264,7 @@ size_t hand_pen_dynamics_sizeof(int which);
 #define HAND_PEN_GRASP_OUT_U_LEN 5
 #define HAND_PEN_GRASP_OUT_U_DOT_LEN 5
 #define HAND_PEN_GRASP_OUT_GRASP_RESIDUAL_LEN 1
+#define HAND_PEN_GRASP_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[HAND_PEN_GRASP_IN_Q_LEN];
   casadi_real q_dot[HAND_PEN_GRASP_IN_Q_DOT_LEN];
@@ -273,13 +278,14 @@ typedef struct {
   casadi_real u[HAND_PEN_GRASP_OUT_U_LEN];
   casadi_real u_dot[HAND_PEN_GRASP_OUT_U_DOT_LEN];
   casadi_real grasp_residual[HAND_PEN_GRASP_OUT_GRASP_RESIDUAL_LEN];
+  casadi_real pivot_ratio[HAND_PEN_GRASP_OUT_PIVOT_RATIO_LEN];
 } hand_pen_grasp_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   hand_pen_grasp_in flushed;  /* the inputs with |x| < HAND_PEN_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
-  casadi_real* res[8];
+  casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[78];
+  casadi_real w[84];
 } hand_pen_grasp_workspace;
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -296,8 +302,8 @@ int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_gras
 /* sizeof of hand_pen_grasp_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t hand_pen_grasp_sizeof(int which);
 
-/* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, grasp_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 208 bytes.
+/* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 224 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -310,8 +316,9 @@ size_t hand_pen_grasp_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[5] desired parameter accelerations
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
- *   lambda_d[1] desired contact force parameters
+ *   lambda_d[1] desired contact force parameters (>= 0 on the unilateral columns of B: the robot presses along them)
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
+ *       checked: nonnegative
  *   f_meas[6] measured wrench the tool applies to the surface, LWA at p_o
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the tool point p_o, linear first; symbol w; f_c = P^T w, (36), 001
  *   z[1] force-error integrator state
@@ -331,10 +338,12 @@ size_t hand_pen_grasp_sizeof(int which);
  *   mu[1] fingertip friction coefficient
  *       unit 1; symbol mu; |f_t| <= mu f_n, Sec. 5.1, 001
  *       checked: positive
- *   margin[1] required friction margin mu f_n - |f_t| per contact
+ *   margin[1] required friction margin mu f_n - |f_t| per contact, >= 0 (a negative one admits fingers that pull)
  *       unit N; mu f_n,i - |f_t,i| >= margin, Sec. 5.1, 001
- *   s_max[1] largest internal squeeze allowed
+ *       checked: nonnegative
+ *   s_max[1] largest internal squeeze allowed, >= 0
  *       unit N; 0 <= s <= s_max
+ *       checked: nonnegative
  * Outputs:
  *   tau[9] joint torque command
  *       unit N m|N; symbol tau; tau = M q_ddot_w + N + J^T f_c, (45), 001
@@ -363,9 +372,16 @@ size_t hand_pen_grasp_sizeof(int which);
  *       unit N; symbol s; f_N = s f_sq, (45), 001
  *   margins[3] mu f_n - |f_t| per contact for f_c (>= 0: inside the friction cone)
  *       unit N; frame: one entry per fingertip; mu f_n,i - |f_t,i| >= margin, Sec. 5.1, 001
+ *   friction_margin[1] min_i (mu f_n,i - |f_t,i|) - margin of f_c: < 0 when the requested margin is not reached with s <= s_max (then STATUS_MARGIN_NOT_REACHED, f_c at s = s_max)
+ *       unit N; mu f_n,i - |f_t,i| >= margin, Sec. 5.1, 001
+ *       checked: margin
  *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit
  *       unit m; frame: world; symbol max_i |p_i - x_o - R c_i|; rigid grasp: p_i = x_o + R c_i
- *   pivot_ratio[1] smallest relative Cholesky pivot (G G^T, J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       checked: residual
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
+ *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (G G^T, J J^T, J_r^T J_r, B^T B where factorized), 0 where |cos(pitch)| of the object is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
@@ -396,7 +412,9 @@ size_t hand_pen_grasp_sizeof(int which);
 #define HAND_PEN_HAND_CONTROL_OUT_F_C_LEN 9
 #define HAND_PEN_HAND_CONTROL_OUT_SQUEEZE_LEN 1
 #define HAND_PEN_HAND_CONTROL_OUT_MARGINS_LEN 3
+#define HAND_PEN_HAND_CONTROL_OUT_FRICTION_MARGIN_LEN 1
 #define HAND_PEN_HAND_CONTROL_OUT_GRASP_RESIDUAL_LEN 1
+#define HAND_PEN_HAND_CONTROL_OUT_RESIDUAL_LEN 1
 #define HAND_PEN_HAND_CONTROL_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[HAND_PEN_HAND_CONTROL_IN_Q_LEN];
@@ -428,15 +446,17 @@ typedef struct {
   casadi_real f_c[HAND_PEN_HAND_CONTROL_OUT_F_C_LEN];
   casadi_real squeeze[HAND_PEN_HAND_CONTROL_OUT_SQUEEZE_LEN];
   casadi_real margins[HAND_PEN_HAND_CONTROL_OUT_MARGINS_LEN];
+  casadi_real friction_margin[HAND_PEN_HAND_CONTROL_OUT_FRICTION_MARGIN_LEN];
   casadi_real grasp_residual[HAND_PEN_HAND_CONTROL_OUT_GRASP_RESIDUAL_LEN];
+  casadi_real residual[HAND_PEN_HAND_CONTROL_OUT_RESIDUAL_LEN];
   casadi_real pivot_ratio[HAND_PEN_HAND_CONTROL_OUT_PIVOT_RATIO_LEN];
 } hand_pen_hand_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   hand_pen_hand_control_in flushed;  /* the inputs with |x| < HAND_PEN_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[15];
-  casadi_real* res[14];
+  casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[247];
+  casadi_real w[251];
 } hand_pen_hand_control_workspace;
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -62,7 +62,7 @@ const casadi_int* hand_pen_grasp_sparsity_out(casadi_int i);
 int hand_pen_grasp_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int hand_pen_grasp_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define hand_pen_grasp_SZ_ARG 2
-#define hand_pen_grasp_SZ_RES 8
+#define hand_pen_grasp_SZ_RES 9
 #define hand_pen_grasp_SZ_IW 0
 #define hand_pen_grasp_SZ_W 0
 int hand_pen_hand_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -80,7 +80,7 @@ const casadi_int* hand_pen_hand_control_sparsity_out(casadi_int i);
 int hand_pen_hand_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int hand_pen_hand_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define hand_pen_hand_control_SZ_ARG 15
-#define hand_pen_hand_control_SZ_RES 14
+#define hand_pen_hand_control_SZ_RES 16
 #define hand_pen_hand_control_SZ_IW 0
 #define hand_pen_hand_control_SZ_W 0
 int hand_pen_hand_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   ur5_figure8_dynamics_eval                <= 88 bytes
  *   ur5_figure8_surface_eval                 <= 40 bytes
- *   ur5_figure8_surface_coordinates_eval     <= 48 bytes
+ *   ur5_figure8_surface_coordinates_eval     <= 56 bytes
  *   ur5_figure8_surface_dynamics_eval        <= 56 bytes
  *   ur5_figure8_cole_control_eval            <= 192 bytes
  *
@@ -280,8 +280,8 @@ int ur5_figure8_surface_eval_batch(long n, const ur5_figure8_surface_in* in, ur5
 /* sizeof of ur5_figure8_surface_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_figure8_surface_sizeof(int which);
 
-/* ==== ur5_figure8_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 48 bytes.
+/* ==== ur5_figure8_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 56 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -295,8 +295,12 @@ size_t ur5_figure8_surface_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   X[6] measured pose [x; gamma] (or position)
  *       unit m, rad; frame: world position and roll-pitch-yaw angles (X coordinates); symbol X; (3), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define UR5_FIGURE8_SURFACE_COORDINATES_IN_Q_LEN 6
 #define UR5_FIGURE8_SURFACE_COORDINATES_IN_Q_DOT_LEN 6
@@ -304,6 +308,7 @@ size_t ur5_figure8_surface_sizeof(int which);
 #define UR5_FIGURE8_SURFACE_COORDINATES_OUT_U_DOT_LEN 5
 #define UR5_FIGURE8_SURFACE_COORDINATES_OUT_X_LEN 6
 #define UR5_FIGURE8_SURFACE_COORDINATES_OUT_RESIDUAL_LEN 1
+#define UR5_FIGURE8_SURFACE_COORDINATES_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[UR5_FIGURE8_SURFACE_COORDINATES_IN_Q_LEN];
   casadi_real q_dot[UR5_FIGURE8_SURFACE_COORDINATES_IN_Q_DOT_LEN];
@@ -313,11 +318,12 @@ typedef struct {
   casadi_real u_dot[UR5_FIGURE8_SURFACE_COORDINATES_OUT_U_DOT_LEN];
   casadi_real X[UR5_FIGURE8_SURFACE_COORDINATES_OUT_X_LEN];
   casadi_real residual[UR5_FIGURE8_SURFACE_COORDINATES_OUT_RESIDUAL_LEN];
+  casadi_real pivot_ratio[UR5_FIGURE8_SURFACE_COORDINATES_OUT_PIVOT_RATIO_LEN];
 } ur5_figure8_surface_coordinates_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_figure8_surface_coordinates_in flushed;  /* the inputs with |x| < UR5_FIGURE8_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[42];
 } ur5_figure8_surface_coordinates_workspace;
@@ -359,7 +365,7 @@ size_t ur5_figure8_surface_coordinates_sizeof(int which);
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[1] contact force parameters, f_c = B lambda
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
@@ -394,7 +400,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[227];
+  casadi_real w[200];
 } ur5_figure8_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_FIGURE8_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -425,8 +431,9 @@ size_t ur5_figure8_surface_dynamics_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[5] desired parameter accelerations
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
- *   lambda_d[1] desired contact force parameters
+ *   lambda_d[1] desired contact force parameters (>= 0 on the unilateral columns of B: the robot presses along them)
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
+ *       checked: nonnegative
  *   f_meas[6] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol w; f_c = P^T w, (8), 001
  *   z[1] force-error integrator state
@@ -465,9 +472,10 @@ size_t ur5_figure8_surface_dynamics_sizeof(int which);
  *       unit N, N m; frame: coordinates on the columns of B; symbol e_f; e_f = lambda_d - lambda, (20), 001
  *   z_next[1] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */

@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   ur5_sphere_dynamics_eval                 <= 88 bytes
  *   ur5_sphere_surface_eval                  <= 72 bytes
- *   ur5_sphere_surface_coordinates_eval      <= 48 bytes
+ *   ur5_sphere_surface_coordinates_eval      <= 56 bytes
  *   ur5_sphere_surface_dynamics_eval         <= 56 bytes
  *   ur5_sphere_cole_control_eval             <= 192 bytes
  *
@@ -282,8 +282,8 @@ int ur5_sphere_surface_eval_batch(long n, const ur5_sphere_surface_in* in, ur5_s
 /* sizeof of ur5_sphere_surface_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_sphere_surface_sizeof(int which);
 
-/* ==== ur5_sphere_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 48 bytes.
+/* ==== ur5_sphere_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 56 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -297,8 +297,12 @@ size_t ur5_sphere_surface_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
  *   X[6] measured pose [x; gamma] (or position)
  *       unit m, rad; frame: world position and roll-pitch-yaw angles (X coordinates); symbol X; (3), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define UR5_SPHERE_SURFACE_COORDINATES_IN_Q_LEN 6
 #define UR5_SPHERE_SURFACE_COORDINATES_IN_Q_DOT_LEN 6
@@ -306,6 +310,7 @@ size_t ur5_sphere_surface_sizeof(int which);
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_U_DOT_LEN 3
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_X_LEN 6
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_RESIDUAL_LEN 1
+#define UR5_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[UR5_SPHERE_SURFACE_COORDINATES_IN_Q_LEN];
   casadi_real q_dot[UR5_SPHERE_SURFACE_COORDINATES_IN_Q_DOT_LEN];
@@ -315,11 +320,12 @@ typedef struct {
   casadi_real u_dot[UR5_SPHERE_SURFACE_COORDINATES_OUT_U_DOT_LEN];
   casadi_real X[UR5_SPHERE_SURFACE_COORDINATES_OUT_X_LEN];
   casadi_real residual[UR5_SPHERE_SURFACE_COORDINATES_OUT_RESIDUAL_LEN];
+  casadi_real pivot_ratio[UR5_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_LEN];
 } ur5_sphere_surface_coordinates_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_sphere_surface_coordinates_in flushed;  /* the inputs with |x| < UR5_SPHERE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[50];
 } ur5_sphere_surface_coordinates_workspace;
@@ -361,7 +367,7 @@ size_t ur5_sphere_surface_coordinates_sizeof(int which);
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[3] contact force parameters, f_c = B lambda
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
@@ -396,7 +402,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[226];
+  casadi_real w[213];
 } ur5_sphere_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -413,7 +419,7 @@ int ur5_sphere_surface_dynamics_eval_batch(long n, const ur5_sphere_surface_dyna
 /* sizeof of ur5_sphere_surface_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_sphere_surface_dynamics_sizeof(int which);
 
-/* ==== ur5_sphere_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
+/* ==== ur5_sphere_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, lambda_d_unilateral) ====
  * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 192 bytes.
  *
  * Inputs:
@@ -427,7 +433,7 @@ size_t ur5_sphere_surface_dynamics_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[3] desired parameter accelerations
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
- *   lambda_d[3] desired contact force parameters
+ *   lambda_d[3] desired contact force parameters (>= 0 on the unilateral columns of B: the robot presses along them)
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
  *   f_meas[6] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol w; f_c = P^T w, (8), 001
@@ -467,11 +473,15 @@ size_t ur5_sphere_surface_dynamics_sizeof(int which);
  *       unit N, N m; frame: coordinates on the columns of B; symbol e_f; e_f = lambda_d - lambda, (20), 001
  *   z_next[3] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   lambda_d_unilateral[1] 1 if lambda_d >= 0 on every unilateral column of B (columns [2]), else 0 (refused)
+ *       unit 1; symbol lambda_d,k >= 0; f_c = B lambda, (8), 001
+ *       checked: condition
  */
 #define UR5_SPHERE_COLE_CONTROL_IN_Q_LEN 6
 #define UR5_SPHERE_COLE_CONTROL_IN_Q_DOT_LEN 6
@@ -496,6 +506,7 @@ size_t ur5_sphere_surface_dynamics_sizeof(int which);
 #define UR5_SPHERE_COLE_CONTROL_OUT_Z_NEXT_LEN 3
 #define UR5_SPHERE_COLE_CONTROL_OUT_RESIDUAL_LEN 1
 #define UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#define UR5_SPHERE_COLE_CONTROL_OUT_LAMBDA_D_UNILATERAL_LEN 1
 typedef struct {
   casadi_real q[UR5_SPHERE_COLE_CONTROL_IN_Q_LEN];
   casadi_real q_dot[UR5_SPHERE_COLE_CONTROL_IN_Q_DOT_LEN];
@@ -522,11 +533,12 @@ typedef struct {
   casadi_real z_next[UR5_SPHERE_COLE_CONTROL_OUT_Z_NEXT_LEN];
   casadi_real residual[UR5_SPHERE_COLE_CONTROL_OUT_RESIDUAL_LEN];
   casadi_real pivot_ratio[UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_LEN];
+  casadi_real lambda_d_unilateral[UR5_SPHERE_COLE_CONTROL_OUT_LAMBDA_D_UNILATERAL_LEN];
 } ur5_sphere_cole_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_sphere_cole_control_in flushed;  /* the inputs with |x| < UR5_SPHERE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[11];
+  casadi_real* res[12];
   casadi_int iw[1];
   casadi_real w[232];
 } ur5_sphere_cole_control_workspace;

@@ -220,7 +220,7 @@ int ur5_sphere_numeric_dynamics_eval_batch(long n, const ur5_sphere_numeric_dyna
 /* sizeof of ur5_sphere_numeric_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_sphere_numeric_dynamics_sizeof(int which);
 
-/* ==== ur5_sphere_numeric_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B) ====
+/* ==== ur5_sphere_numeric_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -237,6 +237,9 @@ size_t ur5_sphere_numeric_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: world position and roll-pitch-yaw angles (X coordinates); symbol J_dot_r u_dot; X_ddot = J_r u_ddot + J_dot_r u_dot, (2), 001
  *   B[6x3, column-major] normal matrix: J_r^T B = 0, unit columns
  *       unit 1; frame: rows: X-dual coordinates (force, moments about the roll-pitch-yaw axes); symbol B; J_r^T B = 0, (7), 001
+ *   pivot_ratio[1] rank measure of J_r (the Cholesky pivot ratio of J_r^T J_r) in the Householder complement that gives B; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k R_kk^2 / max_j |J_r,j|^2 of the Householder QR of J_r
+ *       checked: pivot
  */
 #define UR5_SPHERE_NUMERIC_SURFACE_IN_U_LEN 3
 #define UR5_SPHERE_NUMERIC_SURFACE_IN_U_DOT_LEN 3
@@ -248,6 +251,7 @@ size_t ur5_sphere_numeric_dynamics_sizeof(int which);
 #define UR5_SPHERE_NUMERIC_SURFACE_OUT_B_LEN 18
 #define UR5_SPHERE_NUMERIC_SURFACE_OUT_B_ROWS 6
 #define UR5_SPHERE_NUMERIC_SURFACE_OUT_B_COLS 3
+#define UR5_SPHERE_NUMERIC_SURFACE_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real u[UR5_SPHERE_NUMERIC_SURFACE_IN_U_LEN];
   casadi_real u_dot[UR5_SPHERE_NUMERIC_SURFACE_IN_U_DOT_LEN];
@@ -257,11 +261,12 @@ typedef struct {
   casadi_real J_r[UR5_SPHERE_NUMERIC_SURFACE_OUT_J_R_LEN];
   casadi_real J_r_dot_u_dot[UR5_SPHERE_NUMERIC_SURFACE_OUT_J_R_DOT_U_DOT_LEN];
   casadi_real B[UR5_SPHERE_NUMERIC_SURFACE_OUT_B_LEN];
+  casadi_real pivot_ratio[UR5_SPHERE_NUMERIC_SURFACE_OUT_PIVOT_RATIO_LEN];
 } ur5_sphere_numeric_surface_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_sphere_numeric_surface_in flushed;  /* the inputs with |x| < UR5_SPHERE_NUMERIC_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[23];
 } ur5_sphere_numeric_surface_workspace;
@@ -303,7 +308,7 @@ size_t ur5_sphere_numeric_surface_sizeof(int which);
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot; (15), 001
  *   lambda[3] contact force parameters, f_c = B lambda
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda; f_c = B lambda, (8), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */
@@ -338,7 +343,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[229];
+  casadi_real w[211];
 } ur5_sphere_numeric_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_NUMERIC_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -369,7 +374,7 @@ size_t ur5_sphere_numeric_surface_dynamics_sizeof(int which);
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot_d; (16), 001
  *   u_ddot_d[3] desired parameter accelerations
  *       unit per surface parameter: m/s^2 for a length, rad/s^2 for an angle; frame: surface parameters; symbol u_ddot_d; (16), 001
- *   lambda_d[3] desired contact force parameters
+ *   lambda_d[3] desired contact force parameters (>= 0 on the unilateral columns of B: the robot presses along them)
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
  *   f_meas[6] measured wrench (force for m = 3) applied by the robot to the surface, LWA at the operational frame
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol w; f_c = P^T w, (8), 001
@@ -409,9 +414,10 @@ size_t ur5_sphere_numeric_surface_dynamics_sizeof(int which);
  *       unit N, N m; frame: coordinates on the columns of B; symbol e_f; e_f = lambda_d - lambda, (20), 001
  *   z_next[3] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
- *   residual[1] distance of the measured pose from the surface at the recovered u
+ *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles (X coordinates); symbol |X - phi(u)|; (1), 001
- *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B); below the threshold the call returns STATUS_SINGULAR
+ *       checked: residual
+ *   pivot_ratio[1] smallest relative Cholesky pivot (J J^T, J_r^T J_r, B^T B, M, B^T J M^-1 J^T B where factorized), 0 where |cos(pitch)| of the measured pose is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
  */

@@ -62,7 +62,7 @@ const casadi_int* ur5_sphere_numeric_surface_sparsity_out(casadi_int i);
 int ur5_sphere_numeric_surface_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_sphere_numeric_surface_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_sphere_numeric_surface_SZ_ARG 2
-#define ur5_sphere_numeric_surface_SZ_RES 4
+#define ur5_sphere_numeric_surface_SZ_RES 5
 #define ur5_sphere_numeric_surface_SZ_IW 0
 #define ur5_sphere_numeric_surface_SZ_W 0
 int ur5_sphere_numeric_surface_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
