@@ -403,3 +403,185 @@ def test_yaw_measured_across_pi_is_no_two_pi_error(tasks, modules):
         assert out["residual"].item() < 1e-12
         taus.append(np.linalg.norm(out["tau_unsaturated"]))
     assert abs(taus[1] - taus[0]) < 0.01 * taus[0]
+
+
+# --- issue 13: the preconditions of the arm laws, checked in the generated code -----------------
+
+def _law_args(q: np.ndarray, q_dot: np.ndarray, r: int, k: int, space: str) -> dict:
+    """cole_control's inputs at (q, q_dot) with u_d = 0, lambda_d = 1 on every column, and the
+    gains of the closed-loop runs."""
+    return dict(q=q, q_dot=q_dot, u_d=np.zeros(r), u_dot_d=np.zeros(r), u_ddot_d=np.zeros(r),
+                lambda_d=np.ones(k), f_meas=np.zeros(6 if space == "pose" else 3),
+                z=np.zeros(k), k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
+                dt=np.array([1e-3]))
+
+
+def _pose_residual(task, q: np.ndarray) -> float:
+    """|X - phi(u)| from Pinocchio's pose (position, pin.rpy) and the task file's phi (sympy,
+    ``numeric_surface``), with u from the closed form (each parameter is one coordinate of X
+    here: the plane's x, z and angles, the sphere's angles less their offsets)."""
+    spec = task.surface
+    ref = numeric_surface(spec)
+    data = task.robot.model.createData()
+    pin.framesForwardKinematics(task.robot.model, data, q)
+    oMf = data.oMf[task.robot.model.getFrameId(task.robot.frame)]
+    X = np.r_[oMf.translation, pin.rpy.matrixToRpy(oMf.rotation)]
+    u = np.array([float(e.subs(dict(zip(spec.X, X, strict=True)))) for e in spec.inverse])
+    d = X - ref.phi(u)
+    d[3:] = np.arctan2(np.sin(d[3:]), np.cos(d[3:]))
+    return float(np.linalg.norm(d))
+
+
+@pytest.mark.parametrize("name", ["ur5_figure8", "ur5_sphere"])
+def test_arm_off_its_surface_is_off_model(name, tasks, modules):
+    """The law assumes the arm on its surface. At 20 seeded states 0.3 rad (per joint) off the
+    reference, the residual output equals |X - phi(u)| from Pinocchio and the task's phi (to
+    1e-12 m), every one above the 1e-3 tolerance returns OFF_MODEL (+4) with the outputs kept
+    (tau the law's), in cole_control and surface_coordinates; states on the surface stay below
+    1e-10 and are not OFF_MODEL. Before, cole_control returned status 0 at 0.36 m off."""
+    task, module = tasks[name], modules[name]
+    fn, coords = module["cole_control"], module["surface_coordinates"]
+    tolerance = next(p for p in fn.spec["outputs"] if p["name"] == "residual")["tolerance"]
+    assert tolerance == 1e-3
+    rng = np.random.default_rng(11)
+    r, k = task.surface.r, task.surface.m - task.surface.r
+    q_ref = EXAMPLES[name][0]
+    residuals = []
+    for _ in range(20):
+        q = q_ref + 0.3 * rng.uniform(-1, 1, 6)
+        out = fn(**_law_args(q, np.zeros(6), r, k, "pose"))
+        expected = _pose_residual(task, q)
+        assert out["residual"].item() == pytest.approx(expected, abs=1e-12)
+        assert expected > tolerance and fn.last_status == 4
+        assert np.isfinite(out["tau"]).all() and np.abs(out["tau_unsaturated"]).max() > 0
+        coords(q=q, q_dot=np.zeros(6))
+        assert coords.last_status == 4
+        residuals.append(expected)
+    assert max(residuals) > 0.1  # states a tenth of a metre (or radian) off
+    _, states = _states(task, np.random.default_rng(12), 5)
+    for s in states:
+        out = fn(**_law_args(s.q, s.v, r, k, "pose"))
+        assert out["residual"].item() < 1e-10 and fn.last_status in (0, 3)
+
+
+def test_residual_tolerance_of_the_task(tasks, modules, tmp_path):
+    """``[safety] residual_tolerance = 0.5`` becomes the residual port's tolerance: the same
+    state 0.36 m off the plane is OFF_MODEL with the contract's 1e-3 and accepted with 0.5."""
+    task = dataclasses.replace(tasks["ur5_figure8"], name="ur5_figure8_tol",
+                               residual_tolerance=0.5, functions=("cole_control",))
+    loose = load(generate(task, tmp_path / task.name))["cole_control"]
+    assert next(p for p in loose.spec["outputs"]
+                if p["name"] == "residual")["tolerance"] == 0.5
+    strict = modules["ur5_figure8"]["cole_control"]
+    q = UR5_PLANE_Q + np.array([0.0, 0.35, 0.0, 0.0, 0.0, 0.0])
+    args = _law_args(q, np.zeros(6), 5, 1, "pose")
+    residual = _pose_residual(task, q)
+    assert 1e-3 < residual < 0.5
+    out = strict(**args)
+    assert strict.last_status == 4
+    out_loose = loose(**args)
+    assert loose.last_status in (0, 3)
+    assert np.array_equal(out["tau_unsaturated"], out_loose["tau_unsaturated"])
+
+
+@pytest.mark.parametrize(("name", "pulling", "accepted"), [
+    ("ur5_figure8", [[-1.0], [-1e-9]], [[0.0], [2.0]]),
+    ("ur5_sphere", [[0.0, 0.0, -1.0], [3.0, -3.0, -1e-9]], [[-3.0, 3.0, 0.0], [1.0, -1.0, 2.0]]),
+    ("cartesian3_peg", [], [[-1.0, -2.0], [1.0, 0.0]]),
+])
+def test_pulling_on_a_unilateral_contact_is_refused(name, pulling, accepted, tasks, modules):
+    """f_c = B lambda is the force the robot applies to the surface (8), B's unilateral columns
+    pointing into it: the plane of ur5_figure8 and the sphere's inward normal (its third
+    column) cannot pull, so lambda_d < 0 there is refused (INVALID_INPUT, naming lambda_d or
+    the condition lambda_d_unilateral, tau_safe kept); lambda_d = 0 and the bilateral columns
+    (the sphere's orientation duals, the peg's hole walls) take either sign."""
+    task, fn = tasks[name], modules[name]["cole_control"]
+    r, k = task.surface.r, task.surface.m - task.surface.r
+    q = EXAMPLES[name][0]
+    base = _law_args(q, np.zeros(task.robot.nv), r, k, task.surface.space)
+    for lam in pulling:
+        with pytest.raises(InputError, match="lambda_d") as err:
+            fn(**{**base, "lambda_d": np.array(lam)})
+        assert fn.last_status == -6 and np.isfinite(err.value.kept["tau_safe"]).all()
+    for lam in accepted:
+        fn(**{**base, "lambda_d": np.array(lam)})
+        assert fn.last_status >= 0
+
+
+def test_euler_map_singularity_is_refused_before_the_torque_blows_up(tasks, modules):
+    """ur5_figure8's tool turned towards pitch = pi/2 on the plane (q placed by Newton, the
+    arm itself far from singular: pivot_ratio of J J^T > 1e-6 down to cos(pitch) = 0.01): the
+    Euler rates u' = E^-1 w grow like 1 / cos(pitch) (9.6 rad/s at 0.01 for joint rates of
+    0.2 rad/s) and the law's torque (the CasADi kernel, unguarded) 1.3e4 N m at 1e-6. The
+    generated code refuses (SINGULAR, tau_safe kept) every state with |cos(pitch)| below
+    EULER_PITCH_MARGIN = 0.01 in cole_control, surface_coordinates and surface_dynamics, and
+    accepts the states above it."""
+    from hybridgen.derive.schemes import DERIVATIONS
+    from hybridgen.runtime.core.contract import EULER_PITCH_MARGIN
+
+    task, module = tasks["ur5_figure8"], modules["ur5_figure8"]
+    kernel = DERIVATIONS["cole_control"].build(task).fn
+    plant = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
+    q_dot = 0.2 * np.random.default_rng(13).standard_normal(6)
+    q, law, rates = UR5_PLANE_Q, {}, {}
+    for cos in (0.5, 0.1, 0.02, 0.0101, 0.0099, 1e-3, 1e-4, 1e-6):
+        pitch = np.arccos(cos)
+        q = plant.place(np.r_[PLANE_U[:3], pitch, PLANE_U[4]], q)
+        args = _law_args(q, q_dot, 5, 1, "pose")
+        ref = kernel(**{key: value for key, value in args.items()})
+        args["u_d"] = np.array(ref["u"]).ravel()  # e_r = 0: the torque is the rates' and N_cal's
+        ref = kernel(**args)
+        law[cos] = np.abs(np.array(ref["tau_unsaturated"])).max()
+        rates[cos] = np.abs(np.array(ref["u_dot"])).max()
+        calls = [(module["cole_control"], args), (module["surface_coordinates"],
+                                                  dict(q=q, q_dot=q_dot)),
+                 (module["surface_dynamics"], dict(q=q, q_dot=q_dot, u=args["u_d"],
+                                                   u_dot=np.zeros(5), tau=np.zeros(6)))]
+        for fn, inputs in calls:
+            if cos < EULER_PITCH_MARGIN:
+                with pytest.raises(StatusError) as err:
+                    fn(**inputs)
+                assert err.value.status == -5
+            else:
+                out = fn(**inputs)
+                assert fn.last_status in (0, 3) and out["pivot_ratio"].item() > 1e-6
+    assert rates[0.0101] * 0.0101 == pytest.approx(rates[0.5] * 0.5, rel=0.5)  # ~ 1 / cos
+    assert law[1e-6] > 100 * law[0.5] and law[1e-6] > 1e4
+
+
+def test_surface_dynamics_guarded_solve_near_the_wrist_singularity(tasks, modules):
+    """(15) solved through Cholesky factorisations with pivots (M, B^T Lambda^-1 B, J_r^T
+    J_r) and J J^T's: along q5 -> 0 (the UR5's wrist singularity, ur5_sphere) u'' and lambda
+    equal numpy's solve of [M H, J^T B] x = tau - N_cal (from the function's own H, N_cal and
+    Pinocchio's M, J, the surface's B) to 1e-12 while accepted (measured 5e-16 at q5 = 1e-5,
+    pivot ratio 1.9e-11: NEAR_SINGULAR), and refused (SINGULAR) from q5 = 1e-6 on; lambda
+    stays near 47.5 N throughout. casadi.solve had no guard (|lambda| up to 2e300, status 0)."""
+    task, module = tasks["ur5_sphere"], modules["ur5_sphere"]
+    fn = module["surface_dynamics"]
+    model, data = task.robot.model, task.robot.model.createData()
+    fid = model.getFrameId(task.robot.frame)
+    rng = np.random.default_rng(14)
+    u, u_dot, tau = np.zeros(3), rng.standard_normal(3), 10 * rng.standard_normal(6)
+    refused = []
+    for q5 in (0.5, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 0.0):
+        q = np.array([0.0, -1.2, 1.5, -0.3, q5, 0.0])
+        q_dot = 0.1 * rng.standard_normal(6)
+        try:
+            out = fn(q=q, q_dot=q_dot, u=u, u_dot=u_dot, tau=tau)
+        except StatusError as err:
+            assert err.status == -5
+            refused.append(q5)
+            continue
+        assert np.abs(out["lambda"]).max() < 1e6
+        M = pin.crba(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        J6 = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        gamma = pin.rpy.matrixToRpy(data.oMf[fid].rotation)
+        E = pin.rpy.computeRpyJacobian(gamma, pin.WORLD)
+        J = np.vstack([J6[:3], np.linalg.solve(E, J6[3:])])
+        B = module["surface"](u=u, u_dot=u_dot)["B"].reshape(6, 3)
+        H = out["H"].reshape(6, 3)
+        x = np.linalg.solve(np.hstack([M @ H, J.T @ B]), tau - out["N_cal"])
+        assert rel_err(np.r_[out["u_ddot"], out["lambda"]], x) < 1e-12
+    assert refused and refused[0] <= 1e-5 and 0.0 in refused

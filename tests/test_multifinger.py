@@ -15,7 +15,7 @@ from hybridgen.derive.codegen import generate
 from hybridgen.derive.grasp import GraspError, parse_grasp
 from hybridgen.derive.models import example_robot_urdf
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import load
+from hybridgen.runtime import InputError, load
 from hybridgen.runtime.scenarios.surfaces import (
     HAND_REFERENCE_Q,
     hand_scenario,
@@ -350,3 +350,101 @@ def test_dynamics_function_matches_pinocchio(task, module):
     for key, err in worst.items():
         record_error("hand_pen", f"dynamics vs Pinocchio: {key}", err, 20)
     assert max(worst.values()) <= 1e-12, worst
+
+
+# --- issue 13: hand_control's preconditions, checked in the generated code ----------------------
+
+def _hand_args(state, margin: float = MARGIN, s_max: float = 20.0,
+               lambda_d: float = 0.5) -> dict:
+    """hand_control's inputs at ``state``: u_d = 0, lambda_d, the gains of the runs."""
+    return dict(q=state.q, q_dot=state.v, u_d=np.zeros(5), u_dot_d=np.zeros(5),
+                u_ddot_d=np.zeros(5), lambda_d=np.array([lambda_d]), f_meas=np.zeros(6),
+                z=np.zeros(1), k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
+                dt=np.array([1e-3]), mu=np.array([MU]), margin=np.array([margin]),
+                s_max=np.array([s_max]))
+
+
+@pytest.mark.parametrize(("port", "value"), [("s_max", -1.0), ("margin", -0.5),
+                                             ("lambda_d", -1.0)])
+def test_fingers_that_would_pull_are_refused(task, module, plant, port, value):
+    """s_max < 0 (a negative squeeze: the fingers pull on the pen), a negative friction
+    margin (admits f_n < 0 at a contact) and lambda_d < 0 (the pen's tip pulling on the plane,
+    a unilateral contact) -> INVALID_INPUT naming the input, tau_safe kept; 0 is accepted."""
+    fn = module["hand_control"]
+    state = _consistent_states(task, plant, np.random.default_rng(21), 1)[0][0]
+    with pytest.raises(InputError, match=f"input '{port}' must be nonnegative") as err:
+        fn(**{**_hand_args(state), port: np.array([value])})
+    assert fn.last_status == -6 and np.isfinite(err.value.kept["tau_safe"]).all()
+    fn(**{**_hand_args(state), port: np.array([0.0])})
+    assert fn.last_status >= 0
+
+
+def test_unreachable_friction_margin_is_flagged(task, module, plant):
+    """At 10 consistent states: the margin of the runs (0.2 N, s_max = 20 N) is reached
+    (friction_margin in [0, 1e-9], status 0 or SATURATED); 5 N with s_max = 1 N is not: the
+    law's best (squeeze = s_max), status MARGIN_NOT_REACHED (+5) with the outputs kept, and
+    friction_margin = min_i (mu f_n,i - |f_t,i|) - margin < 0 from the plant's normals at the
+    commanded f_c (to 1e-12 N). Before, the shortfall came back with status 0."""
+    hand_plant, _ = plant
+    fn = module["hand_control"]
+    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(22), 10):
+        out = fn(**_hand_args(state))
+        assert fn.last_status in (0, 3) and 0 <= out["friction_margin"].item() < 1e-9
+        out = fn(**_hand_args(state, margin=5.0, s_max=1.0))
+        assert fn.last_status == 5 and out["squeeze"].item() == 1.0
+        margins = hand_plant.friction_margins(state, out["f_c"], MU)
+        assert out["friction_margin"].item() == pytest.approx(margins.min() - 5.0, abs=1e-12)
+        assert out["friction_margin"].item() < 0 and np.isfinite(out["tau"]).all()
+
+
+def test_pen_off_its_plane_is_off_model(task, module, plant):
+    """The pen held 5 cm above its plane (hand and pen placed consistently, the grasp exact):
+    the surface residual |X_s - phi(u)| is 0.05 m to 1e-10 (phi's z row minus the tip's
+    height, u being the tip's x, y and the pen's angles) and hand_control returns OFF_MODEL
+    (+4), outputs kept; on the plane the residual is below 1e-10 and the status is not +4.
+    Before, both gave the same answer with status 0."""
+    hand_plant, shape = plant
+    fn = module["hand_control"]
+    rng = np.random.default_rng(23)
+    for _ in range(5):
+        u = np.array([0.02, 0.02, 0.2, 0.2, 0.2]) * rng.uniform(-1, 1, 5)
+        for lift, expected in ((0.0, 0.0), (0.05, 0.05)):
+            q, qo = hand_plant.place(shape.phi(u) + np.r_[0, 0, lift, 0, 0, 0],
+                                     HAND_REFERENCE_Q)
+            state = State(q, np.zeros(9), qo, np.zeros(6))
+            out = fn(**_hand_args(state))
+            assert out["residual"].item() == pytest.approx(expected, abs=1e-10)
+            assert out["grasp_residual"].item() < 1e-10
+            assert (fn.last_status == 4) == (lift > 0), fn.last_status
+
+
+def test_fingertips_off_the_grasp_are_off_model(task, module, plant):
+    """A fingertip 1 cm off its contact point (the pen slipped): grasp_residual is the largest
+    fingertip-to-contact distance of the rigid fit, above the 1e-3 m tolerance, and both grasp
+    and hand_control return OFF_MODEL with the outputs kept."""
+    fn, grasp = module["hand_control"], module["grasp"]
+    state = _consistent_states(task, plant, np.random.default_rng(24), 1)[0][0]
+    q = state.q.copy()
+    q[7] += 0.05  # the third finger's middle joint: its tip moves by about 1 cm
+    slipped = State(q, state.v, state.y, state.y_dot)
+    out = grasp(q=q, q_dot=state.v)
+    assert out["grasp_residual"].item() > 1e-3 and grasp.last_status == 4
+    fn(**_hand_args(slipped))
+    assert fn.last_status == 4
+
+
+def test_grasp_pivot_ratio_is_that_of_G_G_T_and_J_r(task, module, plant):
+    """grasp's pivot_ratio at 10 consistent states equals min_k d_k / max_j |A_jj| of the
+    Cholesky pivots of G G^T (G from the plant, as in test_grasp_function_against_pinocchio)
+    and of J_r^T J_r (the plane's, constant), numpy's, to 1e-12."""
+    hand_plant, shape = plant
+
+    def ratio(A: np.ndarray) -> float:
+        return float((np.diag(np.linalg.cholesky(A)) ** 2).min() / np.abs(np.diag(A)).max())
+
+    for state, u, _ in _consistent_states(task, plant, np.random.default_rng(25), 10):
+        out = module["grasp"](q=state.q, q_dot=state.v)
+        G = out["G"].reshape(6, 9)
+        expected = min(ratio(G @ G.T), ratio(shape.J_r(u).T @ shape.J_r(u)))
+        assert out["pivot_ratio"].item() == pytest.approx(expected, rel=1e-12)
+        assert module["grasp"].last_status == 0

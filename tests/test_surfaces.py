@@ -52,6 +52,33 @@ def test_sphere_null_space_falls_back_to_the_generated_complement():
         parse_surface(bad)
 
 
+@pytest.mark.parametrize(("unilateral", "flags"), [(None, (False,)), (True, (True,)),
+                                                  (False, (False,)), ([True], (True,))])
+def test_unilateral_columns(unilateral, flags):
+    """``unilateral``: one flag per column of B (the plane has one); default bilateral."""
+    table = {**PLANE, "normals": [["-a", 1, "-b", 0, 0, 0]]}
+    if unilateral is not None:
+        table["unilateral"] = unilateral
+    assert parse_surface(table).unilateral == flags
+
+
+@pytest.mark.parametrize(("table", "message"), [
+    ({**PLANE, "normals": [["-a", 1, "-b", 0, 0, 0]], "unilateral": [True, False]},
+     r"surface.unilateral: true, false or 1 booleans \(one per column of B\) expected"),
+    ({**PLANE, "normals": [["-a", 1, "-b", 0, 0, 0]], "unilateral": "yes"},
+     "surface.unilateral: true, false or 1 booleans"),
+    ({**PLANE, "unilateral": True}, "surface.unilateral: needs explicit 'surface.normals'"),
+    ({**SPHERE, "normals": "numeric", "unilateral": [False, False, True]},
+     "surface.unilateral: needs explicit 'surface.normals'"),
+])
+def test_unilateral_errors_name_the_field(table, message):
+    """A wrong length or type, and any unilateral column without explicit normals (sympy's
+    null space or the Householder complement pick the column's sign, so lambda >= 0 would
+    mean nothing) are SurfaceErrors naming the field."""
+    with pytest.raises(SurfaceError, match=message):
+        parse_surface(table)
+
+
 # --- errata, proved symbolically -----------------------------------------------------------
 
 

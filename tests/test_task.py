@@ -65,6 +65,15 @@ PAYLOAD = ("[robot.payload]\nmass = 0.4\ncom = [0.0, 0.0, 0.0]\n"
          "'force_loop' needs a [contact] table"),
         ('name = "x"\n' + GOOD_ROBOT + '[contact]\nrank = 2\n[codegen]\n'
          'functions = ["dynamics", "contact"]\n', "N is a run-time input"),
+        ('name = "x"\n' + GOOD_ROBOT + "[safety]\nresidual_tolerance = 0.0\n",
+         "field 'safety.residual_tolerance' must be > 0 and finite, got 0.0"),
+        ('name = "x"\n' + GOOD_ROBOT + "[safety]\nresidual_tolerance = inf\n",
+         "field 'safety.residual_tolerance' must be > 0 and finite"),
+        ('name = "x"\n' + GOOD_ROBOT + '[safety]\nresidual_tolerance = "1e-3"\n',
+         "field 'safety.residual_tolerance' must be a number"),
+        ('name = "x"\n' + GOOD_ROBOT + "[safety]\nresidual = 1e-3\n",
+         "unknown field 'safety.residual'"),
+        ('name = "x"\n' + GOOD_ROBOT + "safety = 1\n", "unknown field 'robot.safety'"),
     ],
 )
 def test_task_errors_name_the_field(tmp_path, text, message):
@@ -189,3 +198,18 @@ def test_codegen_cli_checks_the_functions_at_configuration_time(tmp_path):
     assert proc.returncode == 2
     assert "--functions: unknown function 'fly'" in proc.stderr
     assert not out.exists()
+
+
+def test_safety_residual_tolerance_is_read(tmp_path):
+    """``[safety] residual_tolerance`` reaches the task (None without the table: the contract's
+    RESIDUAL_TOLERANCE applies, derive/schemes/constraint_surface.residual_tolerance)."""
+    from hybridgen.derive.schemes.constraint_surface import residual_tolerance
+    from hybridgen.runtime.core.contract import RESIDUAL_TOLERANCE
+
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + GOOD_ROBOT + "[safety]\nresidual_tolerance = 0.02\n")
+    assert load_task(path).residual_tolerance == 0.02
+    assert residual_tolerance(load_task(path)) == 0.02
+    path.write_text('name = "x"\n' + GOOD_ROBOT)
+    assert load_task(path).residual_tolerance is None
+    assert residual_tolerance(load_task(path)) == RESIDUAL_TOLERANCE
