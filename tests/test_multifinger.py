@@ -15,7 +15,7 @@ from hybridgen.derive.codegen import generate
 from hybridgen.derive.grasp import GraspError, parse_grasp
 from hybridgen.derive.models import example_robot_urdf
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, load
+from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.scenarios.surfaces import (
     HAND_REFERENCE_Q,
     hand_scenario,
@@ -448,3 +448,44 @@ def test_grasp_pivot_ratio_is_that_of_G_G_T_and_J_r(task, module, plant):
         expected = min(ratio(G @ G.T), ratio(shape.J_r(u).T @ shape.J_r(u)))
         assert out["pivot_ratio"].item() == pytest.approx(expected, rel=1e-12)
         assert module["grasp"].last_status == 0
+
+
+def _pitched_hand(task, pitch: float) -> np.ndarray:
+    """A hand configuration whose fingertips put the measured pen at the given pitch (Newton
+    on the unguarded CasADi kernel of ``grasp``; the fingers cannot hold the pen there
+    consistently, which does not matter: a refusal precedes OFF_MODEL)."""
+    from hybridgen.derive.schemes import DERIVATIONS
+
+    kernel = DERIVATIONS["grasp"].build(task).fn
+
+    def measured(q: np.ndarray) -> float:
+        return float(kernel(q=q, q_dot=np.zeros(9))["X_s"][4])
+
+    q = np.full(9, 0.3)
+    for _ in range(60):
+        gap = measured(q) - pitch
+        if abs(gap) < 1e-13:
+            break
+        grad = np.array([(measured(q + 1e-7 * e) - measured(q - 1e-7 * e)) / 2e-7
+                         for e in np.eye(9)])
+        q = q - gap * grad / (grad @ grad)
+    assert abs(measured(q) - pitch) < 1e-12
+    return q
+
+
+def test_pen_pitched_to_the_euler_singularity_is_refused(task, module):
+    """U_bar = P^-1 U divides by cos(pitch) of the measured pen: with |cos(pitch)| = 1e-3 (below
+    EULER_PITCH_MARGIN = 0.01) grasp and hand_control return SINGULAR (tau_safe kept), with
+    0.05 the outputs come back (degraded OFF_MODEL only: the fingertips are off the grasp)."""
+    for cos, refused in ((1e-3, True), (0.05, False)):
+        q = _pitched_hand(task, np.arccos(cos))
+        state = State(q, np.zeros(9), None, None)
+        for fn, inputs in ((module["grasp"], dict(q=q, q_dot=np.zeros(9))),
+                           (module["hand_control"], _hand_args(state))):
+            if refused:
+                with pytest.raises(StatusError) as err:
+                    fn(**inputs)
+                assert err.value.status == -5
+            else:
+                out = fn(**inputs)
+                assert fn.last_status == 4 and out["pivot_ratio"].item() > 1e-6

@@ -67,6 +67,18 @@ def _has_saturate(spec: dict) -> bool:
     return any("saturate" in p["checks"] for p in spec["outputs"])
 
 
+def _has(check: str, spec: dict) -> bool:
+    return any(check in p["checks"] for p in spec["outputs"])
+
+
+def _degraded_by_state(spec: dict) -> list[int]:
+    """OFF_MODEL where a residual output exists (random q is off the task's surface or
+    grasp), MARGIN_NOT_REACHED where a margin output does (random states ask for more than
+    s_max)."""
+    return (([CODE["OFF_MODEL"]] if _has("residual", spec) else [])
+            + ([CODE["MARGIN_NOT_REACHED"]] if _has("margin", spec) else []))
+
+
 def _accepted(fn: GeneratedFunction) -> list[int]:
     """The codes of an accepted call: OK, and the degraded codes (outputs kept: not a refusal)
     the function can return: NOT_CONVERGED where a fixed-iteration solve may stop short,
@@ -75,7 +87,8 @@ def _accepted(fn: GeneratedFunction) -> list[int]:
     than the effort limits)."""
     return ([CODE["OK"]] + ([CODE["NOT_CONVERGED"]] if _has_converged(fn.spec) else [])
             + ([CODE["NEAR_SINGULAR"]] if _has_pivot(fn.spec) else [])
-            + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else []))
+            + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            + _degraded_by_state(fn.spec))
 
 
 @cache
@@ -112,7 +125,8 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
                 values[port.name] = rng.uniform(0.5, 2.0, port.shape)
             elif port.bounds is not None:
                 values[port.name] = rng.uniform(*port.bounds, port.shape)
-            elif port.nonnegative:
+            elif port.nonnegative or (port.name == "lambda_d" and any(
+                    p["name"] == "lambda_d_unilateral" for p in fn.spec["outputs"])):
                 values[port.name] = rng.uniform(0.0, 1.0, port.shape)
             else:
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
@@ -344,6 +358,9 @@ def _zero_configuration(values: dict) -> dict:
     return {**values, "q": np.zeros_like(values["q"])}
 
 
+GRASP_PITCHED_Q = (0.30695363097031136, 0.3595977657813205, 0.33346247028509596,
+                   0.9090770963748972, 0.8435716119088121, 0.656358555650171,
+                   -0.3321324925803007, -0.30741223107921717, -0.09552274601514754)
 # Function kind -> an input change that makes a factorised matrix singular. N with a zero
 # column makes N^T Lambda N (and N^T A N, the Gram matrices of N) singular; a repeated column of
 # S1 makes the Gram matrix of [S1 T2] singular; q = 0 stretches the UR5 (elbow and wrist
@@ -358,6 +375,12 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "unknown_env_contact": _repeated_column("S1"),
     "unknown_env_control": _repeated_column("S1"),
     "cole_control": _zero_configuration,
+    # the tool's x axis vertical: pitch = pi/2, the roll-pitch-yaw rate map singular
+    "surface_coordinates": lambda values: {**values, "q": np.array(
+        [0.0, 0.0, 0.0, 0.0, 0.0, -np.pi / 2])},
+    # fingertips that put the measured pen at pitch = pi/2 - 1e-3 (test_multifinger's
+    # _pitched_hand)
+    "grasp": lambda values: {**values, "q": np.array(GRASP_PITCHED_Q)},
     "surface_dynamics": _zero_configuration,
     "hand_control": _zero_configuration,
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
@@ -369,7 +392,8 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
 # reaches SINGULAR here; tests/test_dynamic_environment.py generates an environment whose T
 # loses rank and shows SINGULAR for each of them
 # (test_geometric_pivots_refuse_a_rank_deficient_T).
-GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates"}
+GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates",
+                   "surface"}  # 001: the sphere's J_r has identity angle rows, never singular
 # (task, function) whose pivot output is a constant: no input can make it singular. Checked
 # structurally (the derived pivot output depends on no input) by the test.
 CONSTANT_PIVOT = {
@@ -425,9 +449,16 @@ def test_singular_factorisation_is_refused(task, fn_name):
     assert set(err.value.kept) == {p.name for p in fn.outputs if p.safe}
 
 
+# (task, function) whose only input-dependent pivot term is the Euler guard of 001 (1 where
+# |cos(pitch)| >= EULER_PITCH_MARGIN, else 0: a step, no near-singular band): a plane's J_r is
+# constant, the sphere's has identity angle rows, the pen's G G^T depends on its rotation only.
+EULER_STEP = {("ur5_figure8", "surface_coordinates"), ("ur5_sphere", "surface_coordinates"),
+              ("hand_pen", "grasp")}
+
+
 def _pivot_functions() -> list[tuple[str, str]]:
     return [(task, fn) for task, fn in _functions(_has_pivot)
-            if (task, fn) not in CONSTANT_PIVOT and fn not in GEOMETRIC_PIVOT]
+            if (task, fn) not in CONSTANT_PIVOT | EULER_STEP and fn not in GEOMETRIC_PIVOT]
 
 
 @pytest.mark.parametrize(("task", "fn_name"), _pivot_functions())
@@ -457,8 +488,8 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
             lo = t
             continue
         assert low <= ratio < high
-        expected = [CODE["NEAR_SINGULAR"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec)
-                                              else [])
+        expected = ([CODE["NEAR_SINGULAR"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec)
+                                               else []) + _degraded_by_state(fn.spec))
         assert fn.last_status in expected, fn.last_status
         assert all(np.isfinite(v).all() for v in out.values())
         status, flat = c_batch(task, fn, [values])
@@ -485,13 +516,15 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
                     out = fn(**scaled)
                 except (StatusError, InputError):  # e.g. a scaled q off its unit pairs
                     continue
-                if fn.last_status != CODE["SATURATED"]:
-                    continue
                 tau, law = out["tau"], out["tau_unsaturated"]
+                # a larger degraded code (OFF_MODEL: random q off the surface) may hide it
+                if (fn.last_status not in [CODE["SATURATED"]] + _degraded_by_state(fn.spec)
+                        or np.array_equal(tau, law)):
+                    continue
                 assert np.array_equal(tau, np.clip(law, -limits, limits))
                 assert (np.abs(law) > limits).any() and (np.abs(tau) <= limits).all()
                 status, _ = c_batch(task, fn, [scaled])
-                assert status.tolist() == [CODE["SATURATED"]]
+                assert status.tolist() == [fn.last_status]
                 return
     raise AssertionError(f"{task}.{fn_name}: no scaled input saturates the torque")
 
