@@ -13,6 +13,11 @@ or the position rows of J) is square (001 Sec. 2). Generated functions:
                           explicit state, lambda from the measured wrench through B's left
                           inverse.
 
+Checks in the generated code (docs/safety.md): a residual |X - phi(u)| above the task's
+residual tolerance is OFF_MODEL (the laws assume the robot on its surface); lambda_d >= 0 on
+the unilateral columns of B (``[surface] unilateral``); |cos(pitch)| of a measured pose below
+EULER_PITCH_MARGIN is SINGULAR (E^-1 divides by it), through every pivot_ratio.
+
 Contact force convention (11): f_c = B lambda is the generalized force (dual to X) that the
 robot applies to the surface; the physical wrench w (LWA at the frame, linear first) relates by
 f_c = P^T w (P: [v; w] = P Xdot), w = f_c for m = 3.

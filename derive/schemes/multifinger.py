@@ -110,8 +110,9 @@ def requires_grasp(fn: str) -> Callable[[Task], None]:
 _OBJECT = "world axes, at the object's centre of mass"
 _FINGERTIPS = "world axes, 3 rows per fingertip"
 PORT_GRASP_RESIDUAL = Port("m", "max_i |p_i − x_o − R c_i|", "rigid grasp: p_i = x_o + R c_i",
-                           "largest fingertip-to-contact-point distance of the rigid-grasp fit",
-                           frame="world")
+                           "largest fingertip-to-contact-point distance of the rigid-grasp fit "
+                           "(slip or a wrong grasp model); above the tolerance the call returns "
+                           "STATUS_OFF_MODEL", frame="world")
 PORT_F_MEAS = Port("N, N m", "w", "f_c = Pᵀ w, (36), 001", "measured wrench the tool applies "
                    "to the surface, LWA at p_o", frame="LOCAL_WORLD_ALIGNED at the tool point "
                    "p_o, linear first")

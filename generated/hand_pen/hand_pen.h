@@ -241,7 +241,7 @@ size_t hand_pen_dynamics_sizeof(int which);
  *       unit per surface parameter: m for a length, rad for an angle; frame: surface parameters; symbol u; X = phi(u), (1), 001
  *   u_dot[5] surface parameter rates (r)
  *       unit per surface parameter: m/s for a length, rad/s for an angle; frame: surface parameters; symbol u_dot; X_dot = J_r u_dot, (2), 001
- *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit
+ *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit (slip or a wrong grasp model); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m; frame: world; symbol max_i |p_i - x_o - R c_i|; rigid grasp: p_i = x_o + R c_i
  *       checked: residual
  *   pivot_ratio[1] smallest relative Cholesky pivot (G G^T, J J^T, J_r^T J_r, B^T B where factorized), 0 where |cos(pitch)| of the object is below EULER_PITCH_MARGIN; below the threshold the call returns STATUS_SINGULAR
@@ -375,7 +375,7 @@ size_t hand_pen_grasp_sizeof(int which);
  *   friction_margin[1] min_i (mu f_n,i - |f_t,i|) - margin of f_c: < 0 when the requested margin is not reached with s <= s_max (then STATUS_MARGIN_NOT_REACHED, f_c at s = s_max)
  *       unit N; mu f_n,i - |f_t,i| >= margin, Sec. 5.1, 001
  *       checked: margin
- *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit
+ *   grasp_residual[1] largest fingertip-to-contact-point distance of the rigid-grasp fit (slip or a wrong grasp model); above the tolerance the call returns STATUS_OFF_MODEL
  *       unit m; frame: world; symbol max_i |p_i - x_o - R c_i|; rigid grasp: p_i = x_o + R c_i
  *       checked: residual
  *   residual[1] distance of the measured pose from the surface at the recovered u (2-norm of the rows in m and rad); above the tolerance the call returns STATUS_OFF_MODEL
