@@ -585,3 +585,26 @@ def test_surface_dynamics_guarded_solve_near_the_wrist_singularity(tasks, module
         x = np.linalg.solve(np.hstack([M @ H, J.T @ B]), tau - out["N_cal"])
         assert rel_err(np.r_[out["u_ddot"], out["lambda"]], x) < 1e-12
     assert refused and refused[0] <= 1e-5 and 0.0 in refused
+
+
+def test_gauss_newton_residual_is_the_distance_to_the_surface(tasks, tmp_path):
+    """With u from the generated Gauss-Newton solve (no closed form), the residual is the
+    least-squares distance min_u |X - phi(u)|: for ur5_figure8's plane y = a x + b z + c
+    (angles free) |y - a x - b z - c| / sqrt(1 + a^2 + b^2), Pinocchio's pose, to 1e-12 m
+    (phi is affine: ten steps are exact); 0.2-0.35 rad on the shoulder puts the tool 2.5 cm or
+    more off, OFF_MODEL as with the closed form."""
+    task = tasks["ur5_figure8"]
+    table = dict(task.surface.source, inverse="gauss_newton")
+    gn_task = dataclasses.replace(task, name="ur5_figure8_gn_off", surface=parse_surface(table),
+                                  functions=("cole_control",))
+    fn = load(generate(gn_task, tmp_path / gn_task.name))["cole_control"]
+    a, b, c = (task.surface.source["constants"][k] for k in ("a", "b", "c"))
+    data = task.robot.model.createData()
+    for shoulder in (0.35, -0.35, 0.2):
+        q = UR5_PLANE_Q + np.array([0.0, shoulder, 0.0, 0.0, 0.0, 0.0])
+        pin.framesForwardKinematics(task.robot.model, data, q)
+        x, y, z = data.oMf[task.robot.model.getFrameId(task.robot.frame)].translation
+        expected = abs(y - a * x - b * z - c) / np.sqrt(1 + a * a + b * b)
+        out = fn(**_law_args(q, np.zeros(6), 5, 1, "pose"), u_guess=PLANE_U)
+        assert out["residual"].item() == pytest.approx(expected, abs=1e-12)
+        assert expected > 0.02 and fn.last_status == 4
