@@ -466,7 +466,7 @@ def test_arm_off_its_surface_is_off_model(name, tasks, modules):
 
 def test_residual_tolerance_of_the_task(tasks, modules, tmp_path):
     """``[safety] residual_tolerance = 0.5`` becomes the residual port's tolerance: the same
-    state 0.36 m off the plane is OFF_MODEL with the contract's 1e-3 and accepted with 0.5."""
+    state 4.4 cm off the plane is OFF_MODEL with the contract's 1e-3 and accepted with 0.5."""
     task = dataclasses.replace(tasks["ur5_figure8"], name="ur5_figure8_tol",
                                residual_tolerance=0.5, functions=("cole_control",))
     loose = load(generate(task, tmp_path / task.name))["cole_control"]
@@ -476,7 +476,7 @@ def test_residual_tolerance_of_the_task(tasks, modules, tmp_path):
     q = UR5_PLANE_Q + np.array([0.0, 0.35, 0.0, 0.0, 0.0, 0.0])
     args = _law_args(q, np.zeros(6), 5, 1, "pose")
     residual = _pose_residual(task, q)
-    assert 1e-3 < residual < 0.5
+    assert 0.04 < residual < 0.05
     out = strict(**args)
     assert strict.last_status == 4
     out_loose = loose(**args)
