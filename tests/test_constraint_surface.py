@@ -511,8 +511,9 @@ def test_pulling_on_a_unilateral_contact_is_refused(name, pulling, accepted, tas
 def test_euler_map_singularity_is_refused_before_the_torque_blows_up(tasks, modules):
     """ur5_figure8's tool turned towards pitch = pi/2 on the plane (q placed by Newton, the
     arm itself far from singular: pivot_ratio of J J^T > 1e-6 down to cos(pitch) = 0.01): the
-    Euler rates u' = E^-1 w grow like 1 / cos(pitch) (9.6 rad/s at 0.01 for joint rates of
-    0.2 rad/s) and the law's torque (the CasADi kernel, unguarded) 1.3e4 N m at 1e-6. The
+    Euler rates u' = E^-1 w grow like 1 / cos(pitch) (32 rad/s at 0.01 for joint rates of
+    0.2 rad/s) and the law's max |tau| (the CasADi kernel, unguarded) is 10.7 N m at 0.5, 11.6
+    at 0.0101, then 59 at 1e-3, 538 at 1e-4 and 5.3e4 at 1e-6 (the issue: 77 vs 34). The
     generated code refuses (SINGULAR, tau_safe kept) every state with |cos(pitch)| below
     EULER_PITCH_MARGIN = 0.01 in cole_control, surface_coordinates and surface_dynamics, and
     accepts the states above it."""
@@ -546,7 +547,8 @@ def test_euler_map_singularity_is_refused_before_the_torque_blows_up(tasks, modu
                 out = fn(**inputs)
                 assert fn.last_status in (0, 3) and out["pivot_ratio"].item() > 1e-6
     assert rates[0.0101] * 0.0101 == pytest.approx(rates[0.5] * 0.5, rel=0.5)  # ~ 1 / cos
-    assert law[1e-6] > 100 * law[0.5] and law[1e-6] > 1e4
+    assert law[0.0101] < 1.2 * law[0.5]  # refused before the torque grows ...
+    assert law[1e-3] > 4 * law[0.0101] and law[1e-6] > 1e4  # ... which it does past the margin
 
 
 def test_surface_dynamics_guarded_solve_near_the_wrist_singularity(tasks, modules):
