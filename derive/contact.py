@@ -17,6 +17,13 @@ A task's contact is one of (``ContactSpec.kind``):
 - ``tangents``: 6 - r constant motion vectors, same frames (000, Fig. 2: the cone in a groove).
 - ``runtime``: only r is fixed; N and T are inputs of the generated controller every tick.
 
+``unilateral`` (a bool, default true for ``vertices`` and false for the other kinds): the
+contact can only push, so the desired contact force magnitudes alpha_d of the force loop
+(f_c = N alpha, the force the robot applies to the environment) must be >= 0. Sign convention:
+column i of N points the way the robot pushes (a vertex's ``normal`` is the face normal
+pointing into the environment), so alpha_i > 0 pushes and alpha_i < 0 pulls. Not allowed for
+``tangents``: there N is the Householder complement of T, whose column signs are arbitrary.
+
 Configuration-time checks (``check_contact``): 1 <= r <= 5, full column rank, N^T T = 0 to a
 relative tolerance. ``reciprocal_complement`` gives T from N and back. ``motion_transform`` /
 ``force_transform`` change reciprocal coordinates (X_f = X_m^-T, 004 Sec. 3.2).
@@ -135,7 +142,8 @@ class ContactSpec:
     ``kind``: "vertices", "normals", "tangents" or "runtime"; ``rank``: r; ``frame``: "world" or
     "operational" for normals/tangents; ``vectors``: N (6 x r) or T (6 x (6 - r)) as written;
     ``positions``/``normals``: vertex positions (op-frame coordinates) and unit face normals
-    (world axes), r x 3 each, for "vertices".
+    (world axes, pointing into the environment), r x 3 each, for "vertices"; ``unilateral``:
+    the contact can only push (alpha_d >= 0 in the force loop; module docstring).
     """
 
     kind: str
@@ -144,9 +152,10 @@ class ContactSpec:
     vectors: np.ndarray | None = None
     positions: np.ndarray | None = None
     normals: np.ndarray | None = None
+    unilateral: bool = False
 
 
-_CONTACT_KEYS = {"vertices", "normals", "tangents", "rank", "frame"}
+_CONTACT_KEYS = {"vertices", "normals", "tangents", "rank", "frame", "unilateral"}
 
 
 def _matrix(value: Any, width: int, where: str) -> np.ndarray:
@@ -181,11 +190,18 @@ def parse_contact(table: Mapping[str, Any], operational_frame: str, where: str =
         raise ContactError(f"{where}.frame: '{frame}' must be 'world' or the operational frame "
                            f"'{operational_frame}'")
     frame_kind = "world" if frame == "world" else "operational"
+    unilateral = table.get("unilateral", kind == "vertices")
+    if not isinstance(unilateral, bool):
+        raise ContactError(f"{where}.unilateral: true or false expected, got {unilateral!r}")
+    if unilateral and kind == "tangents":
+        raise ContactError(f"{where}.unilateral: N is the complement of the tangents, its "
+                           "column signs are arbitrary: give 'normals' (the push directions) "
+                           "for a unilateral contact")
     if kind == "rank":
         r = table["rank"]
         if not isinstance(r, int) or isinstance(r, bool) or not 1 <= r <= 5:
             raise ContactError(f"{where}.rank: an integer in 1..5 expected, got {r!r}")
-        return ContactSpec("runtime", r)
+        return ContactSpec("runtime", r, unilateral=unilateral)
     if kind == "vertices":
         entries = table["vertices"]
         if not isinstance(entries, list) or not entries:
@@ -204,7 +220,8 @@ def parse_contact(table: Mapping[str, Any], operational_frame: str, where: str =
         P, Nn = np.array(positions), np.array(normals)
         N0 = np.column_stack([unit_force(p, n) for p, n in zip(P, Nn, strict=True)])
         check_contact(N0, where=f"{where}.vertices")
-        return ContactSpec("vertices", len(entries), positions=P, normals=Nn)
+        return ContactSpec("vertices", len(entries), positions=P, normals=Nn,
+                           unilateral=unilateral)
     vectors = _matrix(table[kind], 6, f"{where}.{kind}").T
     if kind == "normals":
         check_contact(vectors, where=f"{where}.normals")
@@ -215,7 +232,7 @@ def parse_contact(table: Mapping[str, Any], operational_frame: str, where: str =
             raise ContactError(f"{where}.tangents: {k} tangents, 1..5 expected")
         check_contact(reciprocal_complement(vectors), vectors, where=f"{where}.tangents")
         r = 6 - k
-    return ContactSpec(kind, r, frame_kind, vectors=vectors)
+    return ContactSpec(kind, r, frame_kind, vectors=vectors, unilateral=unilateral)
 
 
 # --- symbolic contact geometry (generated code) -------------------------------------------------

@@ -138,5 +138,68 @@ def householder_complement_with_ratio(X: cs.SX) -> tuple[cs.SX, cs.SX]:
     return Q2, min_ratio(*pivots) / scale
 
 
-__all__ = ["Cholesky", "householder_complement", "householder_complement_with_ratio",
-           "min_ratio"]
+class HouseholderQR:
+    """X = Q R of an n x m SX matrix (n >= m, no column pivoting; the reflector signs follow
+    the pivot's sign), for solves with a square X that need not be symmetric (T^T N' of Eq.
+    (3), 000). ``pivot_ratio`` = min_k R_kk^2 / max_j |X_j|^2: the Cholesky pivot ratio of
+    X^T X (``Cholesky.pivot_ratio``'s scale-aware measure, the same as
+    ``householder_complement_with_ratio``'s), 0 for a rank-deficient X; since
+    cond(X^T X) = cond(X)^2 it is >= 1 / cond(X)^2."""
+
+    def __init__(self, X: cs.SX):
+        n, m = X.shape
+        if n < m:
+            raise ValueError(f"HouseholderQR: n >= m expected, got {X.shape}")
+        R = cs.SX(X)
+        self.reflectors: list[tuple[int, cs.SX, cs.SX]] = []
+        pivots = []
+        for k in range(m):
+            x = R[k:, k]
+            alpha = cs.norm_2(x)
+            sign = cs.if_else(x[0] >= 0, 1, -1)
+            v = cs.SX(x)
+            v[0] = x[0] + sign * alpha
+            vv = cs.fmax(cs.dot(v, v), PIVOT_FLOOR)
+            R[k:, :] = R[k:, :] - cs.mtimes(v, cs.mtimes(v.T, R[k:, :])) * (2 / vv)
+            self.reflectors.append((k, v, vv))
+            pivots.append(R[k, k] ** 2)
+        scale = cs.SX(PIVOT_FLOOR)
+        for j in range(m):
+            scale = cs.fmax(scale, cs.dot(X[:, j], X[:, j]))
+        self.n, self.m, self.R = n, m, R
+        self.pivot_ratio = min_ratio(*pivots) / scale
+
+    def solve(self, B: cs.SX) -> cs.SX:
+        """X^-1 B for a square X (n x c): Q^T B by the reflectors, then back substitution on R,
+        each R_kk clamped away from 0 to +-PIVOT_FLOOR so that the result stays finite while
+        the guard decides."""
+        if self.n != self.m:
+            raise ValueError(f"HouseholderQR.solve: square X expected, got {self.n} x {self.m}")
+        Y = cs.SX(B)
+        for k, v, vv in self.reflectors:
+            Y[k:, :] = Y[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Y[k:, :])) * (2 / vv)
+        R, n = self.R, self.n
+        X = cs.SX.zeros(n, B.shape[1])
+        for c in range(B.shape[1]):
+            for i in reversed(range(n)):
+                s = Y[i, c] - sum((R[i, j] * X[j, c] for j in range(i + 1, n)), cs.SX(0))
+                rii = cs.if_else(R[i, i] >= 0, 1, -1) * cs.fmax(cs.fabs(R[i, i]), PIVOT_FLOOR)
+                X[i, c] = s / rii
+        return X
+
+
+def orthogonality(X: cs.SX, Y: cs.SX, tolerance: float) -> cs.SX:
+    """tolerance - max_ij |X_i^T Y_j| / (|X_i| |Y_j|): > 0 iff every column of X pairs to
+    zero with every column of Y within ``tolerance`` (the cosine of each pair; N^T T = 0 of
+    000 (3), S1^T T2 = 0 of 004 Sec. 5). Invariant under a scaling of any column; a zero
+    column pairs to 0 (its rank is the pivots' to judge)."""
+    worst = cs.SX(0)
+    for i in range(X.shape[1]):
+        for j in range(Y.shape[1]):
+            norms = cs.fmax(cs.norm_2(X[:, i]) * cs.norm_2(Y[:, j]), PIVOT_FLOOR)
+            worst = cs.fmax(worst, cs.fabs(cs.dot(X[:, i], Y[:, j])) / norms)
+    return tolerance - worst
+
+
+__all__ = ["Cholesky", "HouseholderQR", "householder_complement",
+           "householder_complement_with_ratio", "min_ratio", "orthogonality"]

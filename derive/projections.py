@@ -17,15 +17,16 @@ Paper 004 (Featherstone), Sec. 5: from S1 = S^c (6 x (6 - d), motion freedoms), 
 (6 x d) and an SPD Phi (F6 -> M6), the reciprocal special basis
 T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1 and S2 = Phi T2 (T2^T Phi T2)^-1 with [S1 S2]^T [T1 T2] = 1.
 
-Each function returns ``(matrix, pivot_ratio)``; the ratio is the smallest relative Cholesky
-pivot of the factorisations involved (see ``linalg.Cholesky``).
+Each function returns ``(matrix, pivot_ratio)``; the ratio is the smallest scale-aware pivot of
+the factorisations involved (``linalg.Cholesky``, ``linalg.HouseholderQR`` for the general
+forms).
 """
 
 from __future__ import annotations
 
 import casadi as cs
 
-from .linalg import Cholesky, min_ratio
+from .linalg import Cholesky, HouseholderQR, min_ratio
 
 
 def omega_f(N: cs.SX, A_inv: cs.SX) -> tuple[cs.SX, cs.SX]:
@@ -56,15 +57,19 @@ def omega_m_bar(N: cs.SX, B: cs.SX) -> tuple[cs.SX, cs.SX]:
     return cs.mtimes(BN, K.solve(N.T)), K.pivot_ratio
 
 
-def omega_f_bar_general(T: cs.SX, N_prime: cs.SX) -> cs.SX:
-    """Eq. (3), 000: N' (T^T N')^-1 T^T for any complement N' of N (T^T N' is not symmetric:
-    CasADi's symbolic solve)."""
-    return cs.mtimes(N_prime, cs.solve(cs.mtimes(T.T, N_prime), T.T))
+def omega_f_bar_general(T: cs.SX, N_prime: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(Eq. (3), 000: N' (T^T N')^-1 T^T, pivot_ratio) for any complement N' of N. T^T N' is
+    not symmetric: a Householder QR (``linalg.HouseholderQR``), whose ratio is SINGULAR where
+    N' is no complement (a column of N' in range N, since null(T^T) = range N)."""
+    K = HouseholderQR(cs.mtimes(T.T, N_prime))
+    return cs.mtimes(N_prime, K.solve(T.T)), K.pivot_ratio
 
 
-def omega_m_bar_general(N: cs.SX, T_prime: cs.SX) -> cs.SX:
-    """Eq. (4), 000: T' (N^T T')^-1 N^T for any complement T' of T."""
-    return cs.mtimes(T_prime, cs.solve(cs.mtimes(N.T, T_prime), N.T))
+def omega_m_bar_general(N: cs.SX, T_prime: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(Eq. (4), 000: T' (N^T T')^-1 N^T, pivot_ratio) for any complement T' of T (QR of
+    N^T T', as above)."""
+    K = HouseholderQR(cs.mtimes(N.T, T_prime))
+    return cs.mtimes(T_prime, K.solve(N.T)), K.pivot_ratio
 
 
 def special_basis(S1: cs.SX, T2: cs.SX, Phi: cs.SX, Phi_inv_S1: cs.SX

@@ -16,7 +16,8 @@ from hybridgen.derive.codegen import generate
 from hybridgen.derive.contact import ContactSpec
 from hybridgen.derive.models import load_urdf
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import StatusError, load
+from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
 from hybridgen.runtime.scenarios.common import reference_configuration
 from hybridgen.runtime.scenarios.contact import rod_scenario, vertices_of
 from hybridgen.runtime.simulation import (
@@ -510,7 +511,8 @@ def test_task_force_loop_of_the_plane(tasks, modules):
         L0o = random_spd(rng, cond=1e2)
         f, theta = rng.standard_normal(6), rng.standard_normal(6)
         alpha_d, z = rng.standard_normal(3), rng.standard_normal(3)
-        k_p, k_i, dt = rng.uniform(0.1, 1.0, 3), rng.uniform(1.0, 10.0, 3), np.array([1e-3])
+        # k_p inside the loop's region -1 < k_p < 1 - k_i dt / 2 (its stability condition)
+        k_p, k_i, dt = rng.uniform(0.1, 0.9, 3), rng.uniform(1.0, 10.0, 3), np.array([1e-3])
         out = module["force_loop"](f_meas=f, theta=theta, N=N, Lambda_0o=L0o, alpha_d=alpha_d,
                                    z=z, k_p=k_p, k_i=k_i, dt=dt)
         LiN = np.linalg.solve(L0o, N)
@@ -572,7 +574,8 @@ def test_force_loop_alpha_meas_is_the_same_for_every_generalized_inverse(tasks, 
         N, _ = random_contact(rng, 2)
         L0o = random_spd(rng, cond=1e2)
         f = rng.standard_normal(6)
-        alpha_d, z = rng.standard_normal(2), rng.standard_normal(2)
+        # the rod's contacts are unilateral: alpha_d >= 0 (a pull is refused)
+        alpha_d, z = np.abs(rng.standard_normal(2)), rng.standard_normal(2)
         k_p, k_i, dt = np.array([0.2, 0.3]), np.array([5.0, 4.0]), np.array([1e-3])
         out = module["force_loop"](f_meas=f, theta=rng.standard_normal(6), N=N, Lambda_0o=L0o,
                                    alpha_d=alpha_d, z=z, k_p=k_p, k_i=k_i, dt=dt)
@@ -888,3 +891,230 @@ def test_rod_decoupling_fails_with_a_wrong_lambda(tasks, modules, tmp_path):
     log = rod_scenario(modules["panda_rod"], task, duration=0.3, controller_module=module)
     assert log["force_residual"].max() > 1e-3
     assert log["motion_residual"].max() > 1e-3
+
+
+# --- preconditions checked in the generated code (issue 13, docs/safety.md) ------------------
+
+
+def _cosines(X, Y):
+    """max_ij |X_i^T Y_j| / (|X_i| |Y_j|), numpy."""
+    return float((np.abs(X.T @ Y) / np.outer(np.linalg.norm(X, axis=0),
+                                             np.linalg.norm(Y, axis=0))).max())
+
+
+def _status(fn, **values):
+    try:
+        fn(**values)
+    except (StatusError, InputError):
+        pass
+    return fn.last_status
+
+
+def _rod_inputs(fn, rng, N, T):
+    """Valid inputs of a panda_rod function that takes N and T (A, B, Lambda SPD; Phi_e PSD)."""
+    values = {}
+    for p in fn.inputs:
+        if p.name in ("A", "B"):
+            values[p.name] = random_spd(rng, cond=10.0)
+        elif p.name == "Phi_e":
+            values[p.name] = random_spsd(rng, 3)
+        elif p.name == "N_prime":
+            values[p.name] = null_space(N) + N @ rng.standard_normal((2, 4))
+        elif p.name == "T_prime":
+            values[p.name] = null_space(T) + T @ rng.standard_normal((4, 2))
+        else:
+            values[p.name] = rng.uniform(-1.0, 1.0, p.shape)
+    values["q"] = PANDA_READY + 0.3 * rng.standard_normal(7) if "q" in values else None
+    return {k: v for k, v in {**values, "N": N, "T": T}.items() if v is not None}
+
+
+@pytest.mark.parametrize("fn_name", ["projections", "projections_general", "contact_dynamics",
+                                     "decoupled_control"])
+def test_non_orthogonal_N_and_T_are_refused(fn_name, modules):
+    """N^T T = 0 (000 (3)) as the ``orthogonality`` condition: ORTHOGONALITY_TOLERANCE less the
+    largest cosine between a column of N and one of T. On random contacts (random_contact,
+    cond <= 30) with T tilted towards N by a cosine c log-uniform in [1e-12, 1e-6], the output
+    equals numpy's value to 1e-15 where accepted, and the call is refused (INVALID_INPUT,
+    outputs zero) exactly where c > 1e-9. Without the check, random non-orthogonal N, T gave
+    max |Omega_f + Omega_f_bar - 1| = 1.19 at status 0 (the issue: 2.03)."""
+    fn = modules["panda_rod"][fn_name]
+    rng = np.random.default_rng(1300)
+    refused = accepted = 0
+    for _ in range(40):
+        N, T = random_contact(rng, 2)
+        c = 10.0 ** rng.uniform(-12, -6)
+        T = T.copy()
+        j, i = rng.integers(4), rng.integers(2)
+        n = N[:, i] / np.linalg.norm(N[:, i])
+        T[:, j] += c * np.linalg.norm(T[:, j]) * n  # cosine ~ c with N_i
+        expected = ORTHOGONALITY_TOLERANCE - _cosines(N, T)
+        values = _rod_inputs(fn, rng, N, T)
+        status = _status(fn, **values)
+        if expected > 0:
+            assert status in (0, 2, 3), status  # OK, or NEAR_SINGULAR/SATURATED at random q
+            assert abs(fn(**values)["orthogonality"].item() - expected) < 1e-15
+            accepted += 1
+        else:
+            assert status == -6, (status, expected)
+            refused += 1
+    assert refused >= 10 and accepted >= 10, (refused, accepted)
+
+
+def test_singular_T_transpose_N_prime_is_refused(modules):
+    """projections_general's pivot_ratio (Householder QR of T^T N' and N^T T'): equal to
+    numpy's min_k R_kk^2 / max_j |X_j|^2 (1e-9 relative) on random complements; N' with a
+    column in range N (T^T N' singular) is SINGULAR, where the former CasADi solve returned
+    entries of 1.5e16 with status 0 (the issue: ~6e15)."""
+    fn = modules["panda_rod"]["projections_general"]
+    rng = np.random.default_rng(1301)
+
+    def ratio(X):
+        R = np.linalg.qr(X, mode="r")
+        return float((np.diag(R) ** 2).min() / (np.linalg.norm(X, axis=0) ** 2).max())
+
+    for _ in range(20):
+        N, T = random_contact(rng, 2)
+        values = _rod_inputs(fn, rng, N, T)
+        out = fn(**values)
+        expected = min(ratio(T.T @ values["N_prime"]), ratio(N.T @ values["T_prime"]))
+        assert rel_err(out["pivot_ratio"], np.array([expected])) < 1e-9
+        Np = values["N_prime"].copy()
+        Np[:, 0] = N @ rng.standard_normal(2) + 1e-15 * rng.standard_normal(6)
+        with pytest.raises(StatusError) as err:
+            fn(**{**values, "N_prime": Np})
+        assert err.value.status == -5
+
+
+def _edge_along_normal(task) -> np.ndarray:
+    """A UR5 configuration at which ur5_edge's edge (R e_x, its two vertices' offset) lies
+    along the common normal n: Gauss-Newton on r = (R e_x) x n from the reference
+    configuration + 0.3 rad, dr = skew(n) skew(R e_x) J_w dq (J_w: the angular rows of the LWA
+    Jacobian)."""
+    model, data, fid = task.robot.model, task.robot.model.createData(), task.robot.frame_id
+    n = task.contact.normals[0]
+    q = reference_configuration(model, fid) + 0.3  # there R e_x is normal to n: a stationary r
+    for _ in range(30):
+        pin.framesForwardKinematics(model, data, q)
+        u = data.oMf[fid].rotation[:, 0]
+        J = pin.computeFrameJacobian(model, data, q, fid, pin.LOCAL_WORLD_ALIGNED)
+        q = q - np.linalg.lstsq(pin.skew(n) @ pin.skew(u) @ J[3:], np.cross(u, n),
+                                rcond=None)[0]
+    pin.framesForwardKinematics(model, data, q)
+    assert np.linalg.norm(np.cross(data.oMf[fid].rotation[:, 0], n)) < 1e-14
+    return q
+
+
+def test_contact_pivot_refuses_coinciding_lines_of_action(tasks, modules):
+    """``contact``'s pivot_ratio, the Cholesky ratio of N^T N: equal to numpy's
+    min_k L_kk^2 / max_j (N^T N)_jj (1e-9 relative) at random poses of every contact task; ur5_edge's
+    two vertices share their normal, so where the edge lies along it their lines of action
+    coincide, N has two equal columns and the call is SINGULAR (T_dot_beta would divide by
+    the clamped pivot); 1e-3 rad away (joint 4) it is NEAR_SINGULAR, 0.1 rad away OK."""
+    rng = np.random.default_rng(1302)
+    for name in ("panda_rod", "panda_plane", "ur5_cone_groove", "ur5_edge", "panda_push"):
+        task, module = tasks[name], modules[name]
+        for _ in range(10):
+            q = random_configuration(task.robot, rng)
+            out = module["contact"](q=q, q_dot=rng.standard_normal(task.robot.nv),
+                                    v_e=np.zeros(6))
+            N = out["N"].reshape(6, -1)
+            L = np.linalg.cholesky(N.T @ N)
+            expected = (np.diag(L) ** 2).min() / np.diag(N.T @ N).max()
+            assert abs(out["pivot_ratio"].item() - expected) <= 1e-9 * expected, name
+    task, module = tasks["ur5_edge"], modules["ur5_edge"]
+    q = _edge_along_normal(task)
+    with pytest.raises(StatusError) as err:
+        module["contact"](q=q, q_dot=np.ones(6), v_e=np.zeros(6))
+    assert err.value.status == -5
+    for step, status in ((1e-3, 2), (0.1, 0)):  # NEAR_SINGULAR, then OK
+        ratio = module["contact"](q=q + step * np.eye(6)[3], q_dot=np.ones(6),
+                                  v_e=np.zeros(6))["pivot_ratio"].item()
+        assert module["contact"].last_status == status, (step, ratio)
+
+
+def test_force_loop_gain_region_is_the_proofs(modules):
+    """force_loop's ``stability`` condition against the sampled loop's Schur conditions
+    derived in derive/proofs/force_loop_000.py (and the loop matrix's spectral radius, numpy):
+    at 200 random (dt log-uniform in [1e-4, 1e-2] s, k_i dt in [0, 3.9]) each boundary
+    k_p = -1 and k_p = 1 - k_i dt / 2 is crossed by +-1e-9: just inside is accepted and the
+    spectral radius < 1, just outside refused (INVALID_INPUT) and the radius > 1; k_i < 0 is
+    refused (nonnegative); k_i = 0 with |k_p| < 1 (the proportional loop) is accepted. The
+    former code accepted k_p = -2, k_i = -5 with status 0."""
+    import sympy as sp
+
+    from hybridgen.derive.proofs.force_loop_000 import dt as dt_s
+    from hybridgen.derive.proofs.force_loop_000 import k_i as ki_s
+    from hybridgen.derive.proofs.force_loop_000 import k_p as kp_s
+    from hybridgen.derive.proofs.force_loop_000 import pi_force_loop
+
+    A, _, conditions = pi_force_loop()
+    schur = sp.lambdify((kp_s, ki_s, dt_s), conditions)
+    loop = sp.lambdify((kp_s, ki_s, dt_s), A)
+    fn = modules["panda_rod"]["force_loop"]
+    rng = np.random.default_rng(1303)
+    N, _ = random_contact(rng, 2)
+    base = {"f_meas": rng.standard_normal(6), "theta": rng.standard_normal(6), "N": N,
+            "Lambda_0o": random_spd(rng, cond=10.0), "alpha_d": np.array([10.0, 8.0]),
+            "z": np.zeros(2)}
+    for _ in range(200):
+        dt = 10.0 ** rng.uniform(-4, -2)
+        k_i = rng.uniform(0.0, 3.9) / dt  # k_i dt < 4, else the region is empty
+        for edge, inward in ((-1.0, 1.0), (1.0 - k_i * dt / 2, -1.0)):
+            for side in (1.0, -1.0):  # inside, outside
+                k_p = edge + side * inward * 1e-9 * max(1.0, abs(edge))
+                stable = all(c > 0 for c in schur(k_p, k_i, dt))
+                radius = np.abs(np.linalg.eigvals(np.array(loop(k_p, k_i, dt), float))).max()
+                assert stable == (side > 0) == (radius < 1), (k_p, k_i, dt, radius)
+                status = _status(fn, **base, k_p=np.array([0.2, k_p]),
+                                 k_i=np.array([5.0, k_i]), dt=np.array([dt]))
+                assert status == (0 if stable else -6), (k_p, k_i, dt, status)
+    for k_p, k_i, expected in ((-2.0, -5.0, -6), (0.2, -1e-3, -6), (0.99, 0.0, 0),
+                               (-0.99, 0.0, 0), (1.0, 0.0, -6)):
+        assert _status(fn, **base, k_p=np.full(2, k_p), k_i=np.full(2, k_i),
+                       dt=np.array([1e-3])) == expected, (k_p, k_i)
+
+
+def test_unilateral_contact_refuses_a_pulling_reference(tasks, modules):
+    """panda_rod's vertices are unilateral (the default for vertex contacts): force_loop's
+    alpha_d must be >= 0, -1e-9 N on either contact is refused (INVALID_INPUT, naming alpha_d),
+    0 is accepted; panda_plane's normals are bilateral (the default for normals), so a
+    negative alpha_d passes there."""
+    assert tasks["panda_rod"].contact.unilateral and not tasks["panda_plane"].contact.unilateral
+    rng = np.random.default_rng(1304)
+    for name, r in (("panda_rod", 2), ("panda_plane", 3)):
+        fn = modules[name]["force_loop"]
+        N, _ = random_contact(rng, r)
+        base = {"f_meas": rng.standard_normal(6), "theta": rng.standard_normal(6), "N": N,
+                "Lambda_0o": random_spd(rng, cond=10.0), "z": np.zeros(r),
+                "k_p": np.full(r, 0.2), "k_i": np.full(r, 5.0), "dt": np.array([1e-3])}
+        for i in range(r):
+            alpha_d = np.full(r, 8.0)
+            alpha_d[i] = -1e-9
+            if name == "panda_rod":
+                with pytest.raises(InputError, match="input 'alpha_d' must be nonnegative"):
+                    fn(**base, alpha_d=alpha_d)
+            else:
+                fn(**base, alpha_d=alpha_d)
+                assert fn.last_status == 0
+            alpha_d[i] = 0.0
+            fn(**base, alpha_d=alpha_d)
+            assert fn.last_status == 0
+
+
+@pytest.mark.parametrize("fn_name", ["contact_dynamics", "decoupled_control"])
+def test_environment_inverse_inertia_must_be_psd(fn_name, modules):
+    """Phi_e is checked ``psd``: rank-3 PSD matrices are accepted, the same with one eigenvalue
+    set to -1e-6 of the largest refused (INVALID_INPUT naming Phi_e); the former check
+    (symmetric only) accepted Phi_e = -5e-4 I with status 0."""
+    fn = modules["panda_rod"][fn_name]
+    rng = np.random.default_rng(1305)
+    for _ in range(10):
+        N, T = random_contact(rng, 2)
+        values = _rod_inputs(fn, rng, N, T)
+        Phi = values["Phi_e"]
+        assert _status(fn, **values) in (0, 2, 3)
+        w, V = np.linalg.eigh(Phi)
+        w[0] = -1e-6 * w[-1]
+        with pytest.raises(InputError, match="input 'Phi_e'"):
+            fn(**{**values, "Phi_e": (V * w) @ V.T})
+        assert fn.last_status == -6

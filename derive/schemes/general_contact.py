@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
-from hybridgen.runtime.core.contract import DT_RANGE
+from hybridgen.runtime.core.contract import DT_RANGE, ORTHOGONALITY_TOLERANCE
 
 from ..contact import ContactSpec, contact_normals
 from ..errors import TaskError
@@ -34,6 +34,7 @@ from ..linalg import (
     Cholesky,
     householder_complement_with_ratio,
     min_ratio,
+    orthogonality,
 )
 from ..ports import Derivation, Derived, Port, Signature
 from ..projections import (
@@ -112,7 +113,7 @@ PORT_T_DOT_BETA = Port(_A, "Ṫβ", "(15), 000", "velocity-product term of the a
 PORT_F = Port(_F, "f", "(13), 000", "operational force command (tau = J^T f + null space)",
               frame=LWA)
 PORT_PHI_E = Port(_PHI, "Φ_e", "(14), 000", "environment inverse inertia, symmetric positive "
-                  "semi-definite", frame=LWA, checks=("symmetric",))
+                  "semi-definite", frame=LWA, checks=("psd",))
 PORT_B_E = Port(_A, "b_e", "(14), 000", "environment bias acceleration", frame=LWA)
 PORT_LAMBDA_0 = Port(_LAMBDA, "Λ_0", "(13), 000", "operational-space inertia (J M^-1 J^T)^-1",
                      frame=LWA)
@@ -125,6 +126,19 @@ PORT_TAU_CMD = Port("N m|N", "τ", "τ = Jᵀ f + (1 − Jᵀ J̄ᵀ) τ_0, (21)
 PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
                         "of the factorized matrices", "smallest relative Cholesky pivot; below "
                         "the threshold the call returns STATUS_SINGULAR", checks=("pivot",))
+
+
+PORT_ORTHOGONALITY = Port("1", "", "ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)",
+                          "N^T T = 0 (3), 000: the tolerance less the largest cosine between a "
+                          "column of N and one of T; <= 0 returns STATUS_INVALID_INPUT",
+                          checks=("condition",))
+
+
+def orthogonality_condition(N: cs.SX, T: cs.SX) -> cs.SX:
+    """The ``condition`` output of a function that takes N and T: > 0 iff N^T T = 0 within
+    ORTHOGONALITY_TOLERANCE, column pair by column pair (000 (3): every projection of Sec. 4
+    and the decoupling (24), (25) rest on it)."""
+    return orthogonality(N, T, ORTHOGONALITY_TOLERANCE)
 
 
 # --- derived functions ------------------------------------------------------------------------
@@ -144,9 +158,9 @@ def build_complement(task: Task) -> Derived:
 
 
 def build_projections(task: Task) -> Derived:
-    """projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio),
-    each 6 x 6, Eqs. (5)-(8), every one from its own formula (so that the tests can check
-    Omega_f + Omega_f_bar = 1 and Omega_m + Omega_m_bar = 1 on the generated code)."""
+    """projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio,
+    orthogonality), each 6 x 6, Eqs. (5)-(8), every one from its own formula (so that the tests
+    can check Omega_f + Omega_f_bar = 1 and Omega_m + Omega_m_bar = 1 on the generated code)."""
     r = _rank(task)
     sig = Signature("projections")
     N = sig.input("N", 6, r, PORT_N)
@@ -168,12 +182,15 @@ def build_projections(task: Task) -> Derived:
                                         "along T", frame=LWA))
     sig.output("pivot_ratio", min_ratio(A_chol.pivot_ratio, B_chol.pivot_ratio, p1, p2, p3, p4),
                PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
     return sig.function()
 
 
 def build_projections_general(task: Task) -> Derived:
-    """projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general):
-    Eqs. (3) and (4) for complements N' (6 x (6 - r)) of N and T' (6 x r) of T."""
+    """projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general,
+    pivot_ratio, orthogonality): Eqs. (3) and (4) for complements N' (6 x (6 - r)) of N and
+    T' (6 x r) of T; pivot_ratio of the QR factorisations of T^T N' and N^T T' (SINGULAR
+    where N' or T' is no complement)."""
     r = _rank(task)
     sig = Signature("projections_general")
     N = sig.input("N", 6, r, PORT_N)
@@ -182,22 +199,32 @@ def build_projections_general(task: Task) -> Derived:
                                              "in F6 (6 x (6-r))", frame=LWA))
     Tp = sig.input("T_prime", 6, r, Port("1, 1/m", "T'", "(4), 000", "any complement of T in "
                                          "M6 (6 x r)", frame=LWA))
-    sig.output("Omega_f_bar_general", omega_f_bar_general(T, Np),
+    Ofb, p1 = omega_f_bar_general(T, Np)
+    Omb, p2 = omega_m_bar_general(N, Tp)
+    sig.output("Omega_f_bar_general", Ofb,
                Port("1", "Ω̄_f", "(3), 000", "N' (T^T N')^-1 T^T", frame=LWA))
-    sig.output("Omega_m_bar_general", omega_m_bar_general(N, Tp),
+    sig.output("Omega_m_bar_general", Omb,
                Port("1", "Ω̄_m", "(4), 000", "T' (N^T T')^-1 N^T", frame=LWA))
+    sig.output("pivot_ratio", min_ratio(p1, p2),
+               Port("1", "", "min_k R_kk^2 / max_j |X_j|^2 over the Householder QR of X = "
+                    "T^T N' and X = N^T T'", "smallest relative QR pivot; below the "
+                    "threshold the call returns STATUS_SINGULAR", checks=("pivot",)))
+    sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
     return sig.function()
 
 
 def build_contact(task: Task) -> Derived:
-    """contact(q, q_dot, v_e[6]) -> (N[6 x r], T[6 x (6 - r)], T_dot_beta[6], theta[6]).
+    """contact(q, q_dot, v_e[6]) -> (N[6 x r], T[6 x (6 - r)], T_dot_beta[6], theta[6],
+    pivot_ratio).
 
     N(q), T(q) from the task's contact geometry at the current pose; theta = J q_dot - v_e, the
     relative velocity (v_e: velocity of the environment body, LWA at o); T_dot_beta, the
     velocity-product term of the acceleration constraint (Sec. 5): N^T theta = 0 along the
     motion gives N^T (thetadot - a_e) = -Ndot^T theta, and T_dot_beta = -N (N^T N)^-1 Ndot^T theta
     is the element of range(N) with that property (any element of range(T) may be added; it
-    is absorbed into betadot).
+    is absorbed into betadot). pivot_ratio: of the Cholesky factorisation of N^T N, SINGULAR
+    where the task's contacts lose rank at this pose (two vertices with parallel normals whose
+    lines of action coincide).
     """
     contact = _contact(task)
     robot = task.robot
@@ -218,12 +245,13 @@ def build_contact(task: Task) -> Derived:
     sig.output("T_dot_beta", -cs.mtimes(N, gram.solve(cs.mtimes(Ndot.T, theta))),
                PORT_T_DOT_BETA)
     sig.output("theta", theta, PORT_THETA)
+    sig.output("pivot_ratio", gram.pivot_ratio, PORT_PIVOT_RATIO)
     return sig.function()
 
 
 def build_contact_dynamics(task: Task) -> Derived:
     """contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel,
-    f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio), Eqs. (13)-(20).
+    f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio, orthogonality), Eqs. (13)-(20).
 
     Lambda_rel = (Lambda_0^-1 + Phi_e)^-1; f' = f - mu_p - Lambda_0 (T_dot_beta + b_e);
     betadot (17) = (T^T Lambda_rel T)^-1 T^T Lambda_rel Lambda_0^-1 f';
@@ -273,13 +301,15 @@ def build_contact_dynamics(task: Task) -> Derived:
     sig.output("f_c", cs.mtimes(Of, y), PORT_F_C)
     sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, rel.pivot_ratio, KT.pivot_ratio,
                                         KN.pivot_ratio, p1, p2), PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
     return sig.function()
 
 
 def build_decoupled_control(task: Task) -> Derived:
     """decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u,
     tau_0)
-    -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio), Eq. (21) with (24), (25).
+    -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality), Eq. (21) with (24),
+    (25).
 
     thetadot'_comm = Omega_m(B) thetadot'_u = thetadot'_u - B N (N^T B N)^-1 N^T thetadot'_u,
     f_c_cmd = Omega_f(A) f_c_u = f_c_u - A T (T^T A T)^-1 T^T f_c_u (the complements (6), (8): no
@@ -322,18 +352,20 @@ def build_decoupled_control(task: Task) -> Derived:
                                         "Omega_f(A) f_c_u", frame=LWA))
     sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, KN.pivot_ratio, KT.pivot_ratio),
                PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
     return sig.function()
 
 
 def build_force_loop(task: Task) -> Derived:
     """force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u,
-    z_next, power, power_projected, pivot_ratio): Fig. 5 and Figs. 6-7.
+    z_next, power, power_projected, pivot_ratio, stability): Fig. 5 and Figs. 6-7.
 
     alpha_meas = (N^T Lambda_0o^-1 N)^-1 N^T Lambda_0o^-1 f_meas, i.e. N alpha_meas =
     Omega_f(Lambda_0o) f_meas (every generalized inverse of N gives the same alpha after the
     filter); e = alpha_d - alpha_meas; z_next = z + dt e; f_c_u = N (alpha_d + k_p e + k_i z_next)
     (k_p, k_i: per-contact gains, r each); power = theta^T f_meas; power_projected =
-    theta^T Omega_f(Lambda_0o) f_meas (zero while the contacts hold).
+    theta^T Omega_f(Lambda_0o) f_meas (zero while the contacts hold); stability: the gains'
+    condition (``force_loop_stability``); alpha_d >= 0 on a unilateral contact.
     """
     r = _rank(task)
     sig = Signature("force_loop")
@@ -345,14 +377,20 @@ def build_force_loop(task: Task) -> Derived:
     L0o = sig.input("Lambda_0o", 6, 6, Port(_LAMBDA, "Λ_0o", "Fig. 5, 000", "spatial inertia "
                                             "of the held object, LWA at the operational frame",
                                             frame=LWA, checks=("symmetric",)))
-    alpha_d = sig.input("alpha_d", r, Port("N", "α_d", "Fig. 5, 000", "desired contact force "
-                                           "magnitudes", frame=_ON_N))
+    unilateral = _contact(task).unilateral
+    alpha_d = sig.input("alpha_d", r, Port(
+        "N", "α_d", "Fig. 5, 000", "desired contact force magnitudes" + (
+            " (unilateral contact: must be >= 0, the robot pushes along each column of N)"
+            if unilateral else ""), frame=_ON_N,
+        checks=("nonnegative",) if unilateral else ()))
     z = sig.input("z", r, Port("N s", "z", "z⁺ = z + Δt e, Fig. 5, 000", "force-error "
                                "integrator state", frame=_ON_N))
     k_p = sig.input("k_p", r, Port("1", "k_p", "f_c_u = N (α_d + k_p e + k_i z⁺), Fig. 5, 000",
-                                   "proportional force gains (r)", frame=_ON_N))
+                                   "proportional force gains (r), -1 < k_p < 1 - k_i dt / 2",
+                                   frame=_ON_N))
     k_i = sig.input("k_i", r, Port("1/s", "k_i", "f_c_u = N (α_d + k_p e + k_i z⁺), Fig. 5, 000",
-                                   "integral force gains (r)", frame=_ON_N))
+                                   "integral force gains (r), >= 0", frame=_ON_N,
+                                   checks=("nonnegative",)))
     dt = sig.input("dt", 1, Port("s", "Δt", "z⁺ = z + Δt e, Fig. 5, 000", "sample time",
                                  checks=("range",), bounds=DT_RANGE))
     obj = Cholesky(L0o)
@@ -372,7 +410,19 @@ def build_force_loop(task: Task) -> Derived:
                Port("W", "ϑᵀ Ω_f f'_meas", "Figs. 6-7, 000", "power of the projected wrench: "
                     "zero while the contacts hold"))
     sig.output("pivot_ratio", min_ratio(obj.pivot_ratio, K.pivot_ratio), PORT_PIVOT_RATIO)
+    sig.output("stability", force_loop_stability(k_p, k_i, dt),
+               Port("1", "", "min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), "
+                    "derive/proofs/force_loop_000.py", "the gains inside the sampled loop's "
+                    "stability region (> 0); else STATUS_INVALID_INPUT", checks=("condition",)))
     return sig.function()
+
+
+def force_loop_stability(k_p: cs.SX, k_i: cs.SX, dt: cs.SX) -> cs.SX:
+    """min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt): > 0 iff every contact's sampled force loop
+    (Fig. 5 on a sensor one tick late) has its roots in |z| < 1, for k_i >= 0 (the Schur
+    conditions of z^2 + (k_p + k_i dt - 1) z - k_p, derive/proofs/force_loop_000.py)."""
+    return cs.mmin(cs.vertcat(*[t for i in range(k_p.numel())
+                                for t in (1 + k_p[i], 2 - 2 * k_p[i] - k_i[i] * dt)]))
 
 
 DERIVATIONS = (

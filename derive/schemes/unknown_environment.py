@@ -25,7 +25,9 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
-from ..linalg import Cholesky, min_ratio
+from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
+
+from ..linalg import Cholesky, min_ratio, orthogonality
 from ..ports import Derivation, Derived, Port, Signature
 from ..projections import special_basis
 from ..robot import (
@@ -63,6 +65,21 @@ PORT_T1 = Port("1, m", "T_1", "T_1 = Φ⁻¹ S_1 (S_1ᵀ Φ⁻¹ S_1)⁻¹, Sec.
 PORT_S2 = Port("1, 1/m", "S_2", "S_2 = Φ T_2 (T_2ᵀ Φ T_2)⁻¹, Sec. 5, 004",
                "Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1", frame=LWA)
 
+PORT_ORTHOGONALITY = Port("1", "", "ORTHOGONALITY_TOLERANCE - max_ij |S1_i^T T2_j| / "
+                          "(|S1_i| |T2_j|)", "S1^T T2 = 0 (Sec. 5, 004; T2 inside span(S1) "
+                          "fails it): the tolerance less the largest cosine between a column "
+                          "of S1 and one of T2; <= 0 returns STATUS_INVALID_INPUT",
+                          checks=("condition",))
+
+
+def orthogonality_condition(S1: cs.SX, T2: cs.SX) -> cs.SX:
+    """The ``condition`` output of the 004 functions: > 0 iff S1^T T2 = 0 within
+    ORTHOGONALITY_TOLERANCE. [S1 S2]^T [T1 T2] = 1 needs it (S1^T T2 is its (1, 2) block, and
+    T1^T S2 is proportional to it), hence (14), (15); a T2 inside span(S1) (a rank-deficient
+    [S1 T2]) is its extreme violation, which no pivot of S1^T Phi^-1 S1 or T2^T Phi T2 sees."""
+    return orthogonality(S1, T2, ORTHOGONALITY_TOLERANCE)
+
+
 def _dims(task: Task) -> tuple[int, int]:
     """(6 - d, d): the contact's freedoms and constraints."""
     if task.contact is None:
@@ -72,7 +89,8 @@ def _dims(task: Task) -> tuple[int, int]:
 
 
 def build_special_basis(task: Task) -> Derived:
-    """special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio):
+    """special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio,
+    orthogonality):
     T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1, S2 = Phi T2 (T2^T Phi T2)^-1 (Sec. 5, 004)."""
     free, d = _dims(task)
     sig = Signature("special_basis")
@@ -84,13 +102,14 @@ def build_special_basis(task: Task) -> Derived:
     sig.output("T1", T1, PORT_T1)
     sig.output("S2", S2, PORT_S2)
     sig.output("pivot_ratio", min_ratio(chol.pivot_ratio, pivot), PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
     return sig.function()
 
 
 def build_unknown_env_contact(task: Task) -> Derived:
     """unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r,
-    f_c, pivot_ratio): Eqs. (9), (10), (12) of 004, a_r = S1 a1_r + S2 a2_r, f_c = T2 f2_c
-    (f1_c = 0, Eq. 8).
+    f_c, pivot_ratio, orthogonality): Eqs. (9), (10), (12) of 004, a_r = S1 a1_r + S2 a2_r,
+    f_c = T2 f2_c (f1_c = 0, Eq. 8).
 
     f2_c (12) = (Phi22_r + Phi22_e)^-1 (Phi22_r f2_r + b2_r - b2_e - b2_c);
     a1_r (9) = Phi11_r f1_r + b1_r; a2_r (10) = Phi22_r (f2_r - f2_c) + b2_r.
@@ -104,7 +123,7 @@ def build_unknown_env_contact(task: Task) -> Derived:
     f_r = sig.input("f_r", 6, PORT_F_R)
     Phi_e = sig.input("Phi_e", 6, 6, Port(_PHI, "Φ^e", "(2), 004", "environment inverse "
                                           "inertia, SPSD, any rank", frame=LWA,
-                                          checks=("symmetric",)))
+                                          checks=("psd",)))
     b_e = sig.input("b_e", 6, Port(_A, "b^e", "(2), 004", "environment bias acceleration",
                                    frame=LWA))
     b_c = sig.input("b_c", 6, Port(_A, "b^c", "(3), 004", "Sdot^c alpha, velocity-product "
@@ -135,12 +154,14 @@ def build_unknown_env_contact(task: Task) -> Derived:
                                                 "T2 f2_c", frame=LWA))
     sig.output("pivot_ratio", min_ratio(chol.pivot_ratio, pivot, K.pivot_ratio),
                PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
     return sig.function()
 
 
 def build_unknown_env_control(task: Task) -> Derived:
     """unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2,
-    Phi_22_r, pivot_ratio): the control law (13) of 004 for the operational frame,
+    Phi_22_r, pivot_ratio, orthogonality): the control law (13) of 004 for the operational
+    frame,
 
     f^r = (Phi^r)^-1 (S1 u_m - b^r) + T2 u_f = Lambda_0 S1 u_m + mu_0 + p_0 + T2 u_f,
     tau = J^T f^r + (1 - J^T Jbar^T) tau_0. u_m (6 - d) commands a1^r = T1^T a^r, u_f (d)
@@ -177,6 +198,7 @@ def build_unknown_env_control(task: Task) -> Derived:
                     "(15), 004", "T2^T Phi^r T2 (d x d)",
                     frame="coordinates on the columns of T2"))
     sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, pivot), PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
     return sig.function()
 
 

@@ -31,7 +31,7 @@
  *   jaco_plane_dynamics_eval                 <= 96 bytes
  *   jaco_plane_inverse_dynamics_eval         <= 56 bytes
  *   jaco_plane_contact_eval                  <= 80 bytes
- *   jaco_plane_decoupled_control_eval        <= 184 bytes
+ *   jaco_plane_decoupled_control_eval        <= 472 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see JACO_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -269,7 +269,7 @@ int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dyna
 /* sizeof of jaco_plane_inverse_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t jaco_plane_inverse_dynamics_sizeof(int which);
 
-/* ==== jaco_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
+/* ==== jaco_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 80 bytes.
  *
  * Inputs:
@@ -288,6 +288,9 @@ size_t jaco_plane_inverse_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define JACO_PLANE_CONTACT_IN_Q_LEN 9
 #define JACO_PLANE_CONTACT_IN_Q_DOT_LEN 6
@@ -300,6 +303,7 @@ size_t jaco_plane_inverse_dynamics_sizeof(int which);
 #define JACO_PLANE_CONTACT_OUT_T_COLS 3
 #define JACO_PLANE_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define JACO_PLANE_CONTACT_OUT_THETA_LEN 6
+#define JACO_PLANE_CONTACT_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[JACO_PLANE_CONTACT_IN_Q_LEN];
   casadi_real q_dot[JACO_PLANE_CONTACT_IN_Q_DOT_LEN];
@@ -310,11 +314,12 @@ typedef struct {
   casadi_real T[JACO_PLANE_CONTACT_OUT_T_LEN];
   casadi_real T_dot_beta[JACO_PLANE_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[JACO_PLANE_CONTACT_OUT_THETA_LEN];
+  casadi_real pivot_ratio[JACO_PLANE_CONTACT_OUT_PIVOT_RATIO_LEN];
 } jaco_plane_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   jaco_plane_contact_in flushed;  /* the inputs with |x| < JACO_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[134];
 } jaco_plane_contact_workspace;
@@ -333,8 +338,8 @@ int jaco_plane_contact_eval_batch(long n, const jaco_plane_contact_in* in, jaco_
 /* sizeof of jaco_plane_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t jaco_plane_contact_sizeof(int which);
 
-/* ==== jaco_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 184 bytes.
+/* ==== jaco_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 472 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -349,7 +354,7 @@ size_t jaco_plane_contact_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
  *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
- *       checked: symmetric
+ *       checked: psd
  *   b_e[6] environment bias acceleration
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
@@ -383,6 +388,9 @@ size_t jaco_plane_contact_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define JACO_PLANE_DECOUPLED_CONTROL_IN_Q_LEN 9
 #define JACO_PLANE_DECOUPLED_CONTROL_IN_Q_DOT_LEN 6
@@ -413,6 +421,7 @@ size_t jaco_plane_contact_sizeof(int which);
 #define JACO_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define JACO_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define JACO_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#define JACO_PLANE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real q[JACO_PLANE_DECOUPLED_CONTROL_IN_Q_LEN];
   casadi_real q_dot[JACO_PLANE_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
@@ -435,13 +444,14 @@ typedef struct {
   casadi_real theta_dot_prime_cmd[JACO_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[JACO_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
   casadi_real pivot_ratio[JACO_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[JACO_PLANE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN];
 } jaco_plane_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   jaco_plane_decoupled_control_in flushed;  /* the inputs with |x| < JACO_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[7];
+  casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[295];
+  casadi_real w[331];
 } jaco_plane_decoupled_control_workspace;
 /* Evaluate once; returns a JACO_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_plane_dynamics_eval                <= 88 bytes
  *   panda_plane_contact_eval                 <= 72 bytes
- *   panda_plane_decoupled_control_eval       <= 176 bytes
+ *   panda_plane_decoupled_control_eval       <= 464 bytes
  *   panda_plane_force_loop_eval              <= 72 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -221,7 +221,7 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 /* sizeof of panda_plane_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_plane_dynamics_sizeof(int which);
 
-/* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
+/* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -240,6 +240,9 @@ size_t panda_plane_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define PANDA_PLANE_CONTACT_IN_Q_LEN 7
 #define PANDA_PLANE_CONTACT_IN_Q_DOT_LEN 7
@@ -252,6 +255,7 @@ size_t panda_plane_dynamics_sizeof(int which);
 #define PANDA_PLANE_CONTACT_OUT_T_COLS 3
 #define PANDA_PLANE_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define PANDA_PLANE_CONTACT_OUT_THETA_LEN 6
+#define PANDA_PLANE_CONTACT_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[PANDA_PLANE_CONTACT_IN_Q_LEN];
   casadi_real q_dot[PANDA_PLANE_CONTACT_IN_Q_DOT_LEN];
@@ -262,11 +266,12 @@ typedef struct {
   casadi_real T[PANDA_PLANE_CONTACT_OUT_T_LEN];
   casadi_real T_dot_beta[PANDA_PLANE_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[PANDA_PLANE_CONTACT_OUT_THETA_LEN];
+  casadi_real pivot_ratio[PANDA_PLANE_CONTACT_OUT_PIVOT_RATIO_LEN];
 } panda_plane_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_plane_contact_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[100];
 } panda_plane_contact_workspace;
@@ -285,8 +290,8 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 /* sizeof of panda_plane_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_plane_contact_sizeof(int which);
 
-/* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 176 bytes.
+/* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 464 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -301,7 +306,7 @@ size_t panda_plane_contact_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
  *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
- *       checked: symmetric
+ *       checked: psd
  *   b_e[6] environment bias acceleration
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
@@ -335,6 +340,9 @@ size_t panda_plane_contact_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define PANDA_PLANE_DECOUPLED_CONTROL_IN_Q_LEN 7
 #define PANDA_PLANE_DECOUPLED_CONTROL_IN_Q_DOT_LEN 7
@@ -365,6 +373,7 @@ size_t panda_plane_contact_sizeof(int which);
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_PLANE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real q[PANDA_PLANE_DECOUPLED_CONTROL_IN_Q_LEN];
   casadi_real q_dot[PANDA_PLANE_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
@@ -387,13 +396,14 @@ typedef struct {
   casadi_real theta_dot_prime_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
   casadi_real pivot_ratio[PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_PLANE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN];
 } panda_plane_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_plane_decoupled_control_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[7];
+  casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[300];
+  casadi_real w[336];
 } panda_plane_decoupled_control_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -410,7 +420,7 @@ int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled
 /* sizeof of panda_plane_decoupled_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_plane_decoupled_control_sizeof(int which);
 
-/* ==== panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio) ====
+/* ==== panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -427,10 +437,11 @@ size_t panda_plane_decoupled_control_sizeof(int which);
  *       unit N; frame: coordinates on the columns of N; symbol alpha_d; Fig. 5, 000
  *   z[3] force-error integrator state
  *       unit N s; frame: coordinates on the columns of N; symbol z; z^+ = z + Deltat e, Fig. 5, 000
- *   k_p[3] proportional force gains (r)
+ *   k_p[3] proportional force gains (r), -1 < k_p < 1 - k_i dt / 2
  *       unit 1; frame: coordinates on the columns of N; symbol k_p; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
- *   k_i[3] integral force gains (r)
+ *   k_i[3] integral force gains (r), >= 0
  *       unit 1/s; frame: coordinates on the columns of N; symbol k_i; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
+ *       checked: nonnegative
  *   dt[1] sample time
  *       unit s; symbol Deltat; z^+ = z + Deltat e, Fig. 5, 000
  *       checked: range
@@ -448,6 +459,9 @@ size_t panda_plane_decoupled_control_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   stability[1] the gains inside the sampled loop's stability region (> 0); else STATUS_INVALID_INPUT
+ *       unit 1; min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), derive/proofs/force_loop_000.py
+ *       checked: condition
  */
 #define PANDA_PLANE_FORCE_LOOP_IN_F_MEAS_LEN 6
 #define PANDA_PLANE_FORCE_LOOP_IN_THETA_LEN 6
@@ -468,6 +482,7 @@ size_t panda_plane_decoupled_control_sizeof(int which);
 #define PANDA_PLANE_FORCE_LOOP_OUT_POWER_LEN 1
 #define PANDA_PLANE_FORCE_LOOP_OUT_POWER_PROJECTED_LEN 1
 #define PANDA_PLANE_FORCE_LOOP_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_PLANE_FORCE_LOOP_OUT_STABILITY_LEN 1
 typedef struct {
   casadi_real f_meas[PANDA_PLANE_FORCE_LOOP_IN_F_MEAS_LEN];
   casadi_real theta[PANDA_PLANE_FORCE_LOOP_IN_THETA_LEN];
@@ -486,11 +501,12 @@ typedef struct {
   casadi_real power[PANDA_PLANE_FORCE_LOOP_OUT_POWER_LEN];
   casadi_real power_projected[PANDA_PLANE_FORCE_LOOP_OUT_POWER_PROJECTED_LEN];
   casadi_real pivot_ratio[PANDA_PLANE_FORCE_LOOP_OUT_PIVOT_RATIO_LEN];
+  casadi_real stability[PANDA_PLANE_FORCE_LOOP_OUT_STABILITY_LEN];
 } panda_plane_force_loop_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_plane_force_loop_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[9];
-  casadi_real* res[6];
+  casadi_real* res[7];
   casadi_int iw[1];
   casadi_real w[75];
 } panda_plane_force_loop_workspace;

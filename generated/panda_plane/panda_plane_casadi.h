@@ -62,7 +62,7 @@ const casadi_int* panda_plane_contact_sparsity_out(casadi_int i);
 int panda_plane_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_plane_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_plane_contact_SZ_ARG 3
-#define panda_plane_contact_SZ_RES 4
+#define panda_plane_contact_SZ_RES 5
 #define panda_plane_contact_SZ_IW 0
 #define panda_plane_contact_SZ_W 0
 int panda_plane_decoupled_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -80,7 +80,7 @@ const casadi_int* panda_plane_decoupled_control_sparsity_out(casadi_int i);
 int panda_plane_decoupled_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_plane_decoupled_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_plane_decoupled_control_SZ_ARG 12
-#define panda_plane_decoupled_control_SZ_RES 7
+#define panda_plane_decoupled_control_SZ_RES 8
 #define panda_plane_decoupled_control_SZ_IW 0
 #define panda_plane_decoupled_control_SZ_W 0
 int panda_plane_decoupled_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -116,7 +116,7 @@ const casadi_int* panda_plane_force_loop_sparsity_out(casadi_int i);
 int panda_plane_force_loop_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_plane_force_loop_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_plane_force_loop_SZ_ARG 9
-#define panda_plane_force_loop_SZ_RES 6
+#define panda_plane_force_loop_SZ_RES 7
 #define panda_plane_force_loop_SZ_IW 0
 #define panda_plane_force_loop_SZ_W 0
 void panda_plane__casadi_version(int* major, int* minor, int* patch);

@@ -31,7 +31,7 @@
  *   panda_push_dynamics_eval                 <= 72 bytes
  *   panda_push_contact_eval                  <= 56 bytes
  *   panda_push_unknown_env_control_eval      <= 160 bytes
- *   panda_push_unknown_env_contact_eval      <= 120 bytes
+ *   panda_push_unknown_env_contact_eval      <= 408 bytes
  *   panda_push_special_basis_eval            <= 56 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -223,7 +223,7 @@ int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, pan
 /* sizeof of panda_push_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_dynamics_sizeof(int which);
 
-/* ==== panda_push_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
+/* ==== panda_push_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 56 bytes.
  *
  * Inputs:
@@ -242,6 +242,9 @@ size_t panda_push_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define PANDA_PUSH_CONTACT_IN_Q_LEN 7
 #define PANDA_PUSH_CONTACT_IN_Q_DOT_LEN 7
@@ -252,6 +255,7 @@ size_t panda_push_dynamics_sizeof(int which);
 #define PANDA_PUSH_CONTACT_OUT_T_COLS 5
 #define PANDA_PUSH_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define PANDA_PUSH_CONTACT_OUT_THETA_LEN 6
+#define PANDA_PUSH_CONTACT_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[PANDA_PUSH_CONTACT_IN_Q_LEN];
   casadi_real q_dot[PANDA_PUSH_CONTACT_IN_Q_DOT_LEN];
@@ -262,13 +266,14 @@ typedef struct {
   casadi_real T[PANDA_PUSH_CONTACT_OUT_T_LEN];
   casadi_real T_dot_beta[PANDA_PUSH_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[PANDA_PUSH_CONTACT_OUT_THETA_LEN];
+  casadi_real pivot_ratio[PANDA_PUSH_CONTACT_OUT_PIVOT_RATIO_LEN];
 } panda_push_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_push_contact_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[49];
+  casadi_real w[50];
 } panda_push_contact_workspace;
 /* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -285,7 +290,7 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 /* sizeof of panda_push_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_contact_sizeof(int which);
 
-/* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio) ====
+/* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 160 bytes.
  *
  * Inputs:
@@ -328,6 +333,9 @@ size_t panda_push_contact_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] S1^T T2 = 0 (Sec. 5, 004; T2 inside span(S1) fails it): the tolerance less the largest cosine between a column of S1 and one of T2; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |S1_i^T T2_j| / (|S1_i| |T2_j|)
+ *       checked: condition
  */
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_LEN 7
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_DOT_LEN 7
@@ -352,6 +360,7 @@ size_t panda_push_contact_sizeof(int which);
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_S2_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_22_R_LEN 1
 #define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real q[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_LEN];
   casadi_real q_dot[PANDA_PUSH_UNKNOWN_ENV_CONTROL_IN_Q_DOT_LEN];
@@ -372,11 +381,12 @@ typedef struct {
   casadi_real S2[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_S2_LEN];
   casadi_real Phi_22_r[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PHI_22_R_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_ORTHOGONALITY_LEN];
 } panda_push_unknown_env_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_push_unknown_env_control_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[7];
-  casadi_real* res[10];
+  casadi_real* res[11];
   casadi_int iw[1];
   casadi_real w[270];
 } panda_push_unknown_env_control_workspace;
@@ -395,8 +405,8 @@ int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_e
 /* sizeof of panda_push_unknown_env_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_unknown_env_control_sizeof(int which);
 
-/* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r, f_c, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 120 bytes.
+/* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r, f_c, pivot_ratio, orthogonality) ====
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 408 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
@@ -412,7 +422,7 @@ size_t panda_push_unknown_env_control_sizeof(int which);
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f^r; (13), 004
  *   Phi_e[6x6, column-major] environment inverse inertia, SPSD, any rank
  *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^e; (2), 004
- *       checked: symmetric
+ *       checked: psd
  *   b_e[6] environment bias acceleration
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b^e; (2), 004
  *   b_c[6] Sdot^c alpha, velocity-product term of the constraint
@@ -431,6 +441,9 @@ size_t panda_push_unknown_env_control_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] S1^T T2 = 0 (Sec. 5, 004; T2 inside span(S1) fails it): the tolerance less the largest cosine between a column of S1 and one of T2; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |S1_i^T T2_j| / (|S1_i| |T2_j|)
+ *       checked: condition
  */
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_S1_LEN 30
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_S1_ROWS 6
@@ -452,6 +465,7 @@ size_t panda_push_unknown_env_control_sizeof(int which);
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A_R_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real S1[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_S1_LEN];
   casadi_real T2[PANDA_PUSH_UNKNOWN_ENV_CONTACT_IN_T2_LEN];
@@ -469,11 +483,12 @@ typedef struct {
   casadi_real a_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A_R_LEN];
   casadi_real f_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_ORTHOGONALITY_LEN];
 } panda_push_unknown_env_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_push_unknown_env_contact_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[8];
-  casadi_real* res[6];
+  casadi_real* res[7];
   casadi_int iw[1];
   casadi_real w[157];
 } panda_push_unknown_env_contact_workspace;
@@ -492,7 +507,7 @@ int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_e
 /* sizeof of panda_push_unknown_env_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_unknown_env_contact_sizeof(int which);
 
-/* ==== panda_push_special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio) ====
+/* ==== panda_push_special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 56 bytes.
  *
  * Inputs:
@@ -511,6 +526,9 @@ size_t panda_push_unknown_env_contact_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] S1^T T2 = 0 (Sec. 5, 004; T2 inside span(S1) fails it): the tolerance less the largest cosine between a column of S1 and one of T2; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |S1_i^T T2_j| / (|S1_i| |T2_j|)
+ *       checked: condition
  */
 #define PANDA_PUSH_SPECIAL_BASIS_IN_S1_LEN 30
 #define PANDA_PUSH_SPECIAL_BASIS_IN_S1_ROWS 6
@@ -524,6 +542,7 @@ size_t panda_push_unknown_env_contact_sizeof(int which);
 #define PANDA_PUSH_SPECIAL_BASIS_OUT_T1_COLS 5
 #define PANDA_PUSH_SPECIAL_BASIS_OUT_S2_LEN 6
 #define PANDA_PUSH_SPECIAL_BASIS_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_PUSH_SPECIAL_BASIS_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real S1[PANDA_PUSH_SPECIAL_BASIS_IN_S1_LEN];
   casadi_real T2[PANDA_PUSH_SPECIAL_BASIS_IN_T2_LEN];
@@ -533,13 +552,14 @@ typedef struct {
   casadi_real T1[PANDA_PUSH_SPECIAL_BASIS_OUT_T1_LEN];
   casadi_real S2[PANDA_PUSH_SPECIAL_BASIS_OUT_S2_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_SPECIAL_BASIS_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_PUSH_SPECIAL_BASIS_OUT_ORTHOGONALITY_LEN];
 } panda_push_special_basis_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_push_special_basis_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
-  casadi_real* res[3];
+  casadi_real* res[4];
   casadi_int iw[1];
-  casadi_real w[107];
+  casadi_real w[131];
 } panda_push_special_basis_workspace;
 /* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

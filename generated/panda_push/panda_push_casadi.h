@@ -62,7 +62,7 @@ const casadi_int* panda_push_contact_sparsity_out(casadi_int i);
 int panda_push_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_push_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_push_contact_SZ_ARG 3
-#define panda_push_contact_SZ_RES 4
+#define panda_push_contact_SZ_RES 5
 #define panda_push_contact_SZ_IW 0
 #define panda_push_contact_SZ_W 0
 int panda_push_unknown_env_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -80,7 +80,7 @@ const casadi_int* panda_push_unknown_env_control_sparsity_out(casadi_int i);
 int panda_push_unknown_env_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_push_unknown_env_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_push_unknown_env_control_SZ_ARG 7
-#define panda_push_unknown_env_control_SZ_RES 10
+#define panda_push_unknown_env_control_SZ_RES 11
 #define panda_push_unknown_env_control_SZ_IW 0
 #define panda_push_unknown_env_control_SZ_W 0
 int panda_push_unknown_env_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -116,7 +116,7 @@ const casadi_int* panda_push_unknown_env_contact_sparsity_out(casadi_int i);
 int panda_push_unknown_env_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_push_unknown_env_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_push_unknown_env_contact_SZ_ARG 8
-#define panda_push_unknown_env_contact_SZ_RES 6
+#define panda_push_unknown_env_contact_SZ_RES 7
 #define panda_push_unknown_env_contact_SZ_IW 0
 #define panda_push_unknown_env_contact_SZ_W 0
 int panda_push_special_basis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -134,7 +134,7 @@ const casadi_int* panda_push_special_basis_sparsity_out(casadi_int i);
 int panda_push_special_basis_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_push_special_basis_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_push_special_basis_SZ_ARG 3
-#define panda_push_special_basis_SZ_RES 3
+#define panda_push_special_basis_SZ_RES 4
 #define panda_push_special_basis_SZ_IW 0
 #define panda_push_special_basis_SZ_W 0
 void panda_push__casadi_version(int* major, int* minor, int* patch);

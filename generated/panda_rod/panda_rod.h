@@ -30,8 +30,8 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_rod_dynamics_eval                  <= 88 bytes
  *   panda_rod_contact_eval                   <= 72 bytes
- *   panda_rod_contact_dynamics_eval          <= 136 bytes
- *   panda_rod_decoupled_control_eval         <= 176 bytes
+ *   panda_rod_contact_dynamics_eval          <= 424 bytes
+ *   panda_rod_decoupled_control_eval         <= 464 bytes
  *   panda_rod_force_loop_eval                <= 72 bytes
  *   panda_rod_projections_eval               <= 72 bytes
  *   panda_rod_projections_general_eval       <= 64 bytes
@@ -229,7 +229,7 @@ int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda
 /* sizeof of panda_rod_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_dynamics_sizeof(int which);
 
-/* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
+/* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -248,6 +248,9 @@ size_t panda_rod_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define PANDA_ROD_CONTACT_IN_Q_LEN 7
 #define PANDA_ROD_CONTACT_IN_Q_DOT_LEN 7
@@ -260,6 +263,7 @@ size_t panda_rod_dynamics_sizeof(int which);
 #define PANDA_ROD_CONTACT_OUT_T_COLS 4
 #define PANDA_ROD_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define PANDA_ROD_CONTACT_OUT_THETA_LEN 6
+#define PANDA_ROD_CONTACT_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[PANDA_ROD_CONTACT_IN_Q_LEN];
   casadi_real q_dot[PANDA_ROD_CONTACT_IN_Q_DOT_LEN];
@@ -270,11 +274,12 @@ typedef struct {
   casadi_real T[PANDA_ROD_CONTACT_OUT_T_LEN];
   casadi_real T_dot_beta[PANDA_ROD_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[PANDA_ROD_CONTACT_OUT_THETA_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_CONTACT_OUT_PIVOT_RATIO_LEN];
 } panda_rod_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_rod_contact_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[88];
 } panda_rod_contact_workspace;
@@ -293,8 +298,8 @@ int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_r
 /* sizeof of panda_rod_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_contact_sizeof(int which);
 
-/* ==== panda_rod_contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 136 bytes.
+/* ==== panda_rod_contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio, orthogonality) ====
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 424 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -311,7 +316,7 @@ size_t panda_rod_contact_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
  *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
- *       checked: symmetric
+ *       checked: psd
  *   b_e[6] environment bias acceleration
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  * Outputs:
@@ -334,6 +339,9 @@ size_t panda_rod_contact_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define PANDA_ROD_CONTACT_DYNAMICS_IN_Q_LEN 7
 #define PANDA_ROD_CONTACT_DYNAMICS_IN_Q_DOT_LEN 7
@@ -362,6 +370,7 @@ size_t panda_rod_contact_sizeof(int which);
 #define PANDA_ROD_CONTACT_DYNAMICS_OUT_THETA_DOT_PRIME_LEN 6
 #define PANDA_ROD_CONTACT_DYNAMICS_OUT_F_C_LEN 6
 #define PANDA_ROD_CONTACT_DYNAMICS_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_CONTACT_DYNAMICS_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real q[PANDA_ROD_CONTACT_DYNAMICS_IN_Q_LEN];
   casadi_real q_dot[PANDA_ROD_CONTACT_DYNAMICS_IN_Q_DOT_LEN];
@@ -382,11 +391,12 @@ typedef struct {
   casadi_real theta_dot_prime[PANDA_ROD_CONTACT_DYNAMICS_OUT_THETA_DOT_PRIME_LEN];
   casadi_real f_c[PANDA_ROD_CONTACT_DYNAMICS_OUT_F_C_LEN];
   casadi_real pivot_ratio[PANDA_ROD_CONTACT_DYNAMICS_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_ROD_CONTACT_DYNAMICS_OUT_ORTHOGONALITY_LEN];
 } panda_rod_contact_dynamics_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_rod_contact_dynamics_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[8];
-  casadi_real* res[9];
+  casadi_real* res[10];
   casadi_int iw[1];
   casadi_real w[323];
 } panda_rod_contact_dynamics_workspace;
@@ -405,8 +415,8 @@ int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynami
 /* sizeof of panda_rod_contact_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_contact_dynamics_sizeof(int which);
 
-/* ==== panda_rod_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 176 bytes.
+/* ==== panda_rod_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 464 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -421,7 +431,7 @@ size_t panda_rod_contact_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
  *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
- *       checked: symmetric
+ *       checked: psd
  *   b_e[6] environment bias acceleration
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
@@ -455,6 +465,9 @@ size_t panda_rod_contact_dynamics_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define PANDA_ROD_DECOUPLED_CONTROL_IN_Q_LEN 7
 #define PANDA_ROD_DECOUPLED_CONTROL_IN_Q_DOT_LEN 7
@@ -485,6 +498,7 @@ size_t panda_rod_contact_dynamics_sizeof(int which);
 #define PANDA_ROD_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define PANDA_ROD_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define PANDA_ROD_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real q[PANDA_ROD_DECOUPLED_CONTROL_IN_Q_LEN];
   casadi_real q_dot[PANDA_ROD_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
@@ -507,13 +521,14 @@ typedef struct {
   casadi_real theta_dot_prime_cmd[PANDA_ROD_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[PANDA_ROD_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
   casadi_real pivot_ratio[PANDA_ROD_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_ROD_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN];
 } panda_rod_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_rod_decoupled_control_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[7];
+  casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[294];
+  casadi_real w[330];
 } panda_rod_decoupled_control_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -530,7 +545,7 @@ int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_con
 /* sizeof of panda_rod_decoupled_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_decoupled_control_sizeof(int which);
 
-/* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio) ====
+/* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -543,14 +558,16 @@ size_t panda_rod_decoupled_control_sizeof(int which);
  *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame
  *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
  *       checked: symmetric
- *   alpha_d[2] desired contact force magnitudes
+ *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)
  *       unit N; frame: coordinates on the columns of N; symbol alpha_d; Fig. 5, 000
+ *       checked: nonnegative
  *   z[2] force-error integrator state
  *       unit N s; frame: coordinates on the columns of N; symbol z; z^+ = z + Deltat e, Fig. 5, 000
- *   k_p[2] proportional force gains (r)
+ *   k_p[2] proportional force gains (r), -1 < k_p < 1 - k_i dt / 2
  *       unit 1; frame: coordinates on the columns of N; symbol k_p; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
- *   k_i[2] integral force gains (r)
+ *   k_i[2] integral force gains (r), >= 0
  *       unit 1/s; frame: coordinates on the columns of N; symbol k_i; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
+ *       checked: nonnegative
  *   dt[1] sample time
  *       unit s; symbol Deltat; z^+ = z + Deltat e, Fig. 5, 000
  *       checked: range
@@ -568,6 +585,9 @@ size_t panda_rod_decoupled_control_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   stability[1] the gains inside the sampled loop's stability region (> 0); else STATUS_INVALID_INPUT
+ *       unit 1; min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), derive/proofs/force_loop_000.py
+ *       checked: condition
  */
 #define PANDA_ROD_FORCE_LOOP_IN_F_MEAS_LEN 6
 #define PANDA_ROD_FORCE_LOOP_IN_THETA_LEN 6
@@ -588,6 +608,7 @@ size_t panda_rod_decoupled_control_sizeof(int which);
 #define PANDA_ROD_FORCE_LOOP_OUT_POWER_LEN 1
 #define PANDA_ROD_FORCE_LOOP_OUT_POWER_PROJECTED_LEN 1
 #define PANDA_ROD_FORCE_LOOP_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_FORCE_LOOP_OUT_STABILITY_LEN 1
 typedef struct {
   casadi_real f_meas[PANDA_ROD_FORCE_LOOP_IN_F_MEAS_LEN];
   casadi_real theta[PANDA_ROD_FORCE_LOOP_IN_THETA_LEN];
@@ -606,11 +627,12 @@ typedef struct {
   casadi_real power[PANDA_ROD_FORCE_LOOP_OUT_POWER_LEN];
   casadi_real power_projected[PANDA_ROD_FORCE_LOOP_OUT_POWER_PROJECTED_LEN];
   casadi_real pivot_ratio[PANDA_ROD_FORCE_LOOP_OUT_PIVOT_RATIO_LEN];
+  casadi_real stability[PANDA_ROD_FORCE_LOOP_OUT_STABILITY_LEN];
 } panda_rod_force_loop_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_rod_force_loop_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[9];
-  casadi_real* res[6];
+  casadi_real* res[7];
   casadi_int iw[1];
   casadi_real w[63];
 } panda_rod_force_loop_workspace;
@@ -629,7 +651,7 @@ int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, p
 /* sizeof of panda_rod_force_loop_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_force_loop_sizeof(int which);
 
-/* ==== panda_rod_projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio) ====
+/* ==== panda_rod_projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -655,6 +677,9 @@ size_t panda_rod_force_loop_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define PANDA_ROD_PROJECTIONS_IN_N_LEN 12
 #define PANDA_ROD_PROJECTIONS_IN_N_ROWS 6
@@ -681,6 +706,7 @@ size_t panda_rod_force_loop_sizeof(int which);
 #define PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_BAR_ROWS 6
 #define PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_BAR_COLS 6
 #define PANDA_ROD_PROJECTIONS_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_PROJECTIONS_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real N[PANDA_ROD_PROJECTIONS_IN_N_LEN];
   casadi_real T[PANDA_ROD_PROJECTIONS_IN_T_LEN];
@@ -693,11 +719,12 @@ typedef struct {
   casadi_real Omega_m[PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_LEN];
   casadi_real Omega_m_bar[PANDA_ROD_PROJECTIONS_OUT_OMEGA_M_BAR_LEN];
   casadi_real pivot_ratio[PANDA_ROD_PROJECTIONS_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_ROD_PROJECTIONS_OUT_ORTHOGONALITY_LEN];
 } panda_rod_projections_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_rod_projections_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[4];
-  casadi_real* res[5];
+  casadi_real* res[6];
   casadi_int iw[1];
   casadi_real w[150];
 } panda_rod_projections_workspace;
@@ -716,7 +743,7 @@ int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in,
 /* sizeof of panda_rod_projections_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_projections_sizeof(int which);
 
-/* ==== panda_rod_projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general) ====
+/* ==== panda_rod_projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 64 bytes.
  *
  * Inputs:
@@ -733,6 +760,12 @@ size_t panda_rod_projections_sizeof(int which);
  *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_bar_f; (3), 000
  *   Omega_m_bar_general[6x6, column-major] T' (N^T T')^-1 N^T
  *       unit 1; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Omega_bar_m; (4), 000
+ *   pivot_ratio[1] smallest relative QR pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k R_kk^2 / max_j |X_j|^2 over the Householder QR of X = T^T N' and X = N^T T'
+ *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define PANDA_ROD_PROJECTIONS_GENERAL_IN_N_LEN 12
 #define PANDA_ROD_PROJECTIONS_GENERAL_IN_N_ROWS 6
@@ -752,6 +785,8 @@ size_t panda_rod_projections_sizeof(int which);
 #define PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_LEN 36
 #define PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_ROWS 6
 #define PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_COLS 6
+#define PANDA_ROD_PROJECTIONS_GENERAL_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_PROJECTIONS_GENERAL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real N[PANDA_ROD_PROJECTIONS_GENERAL_IN_N_LEN];
   casadi_real T[PANDA_ROD_PROJECTIONS_GENERAL_IN_T_LEN];
@@ -761,13 +796,15 @@ typedef struct {
 typedef struct {
   casadi_real Omega_f_bar_general[PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_F_BAR_GENERAL_LEN];
   casadi_real Omega_m_bar_general[PANDA_ROD_PROJECTIONS_GENERAL_OUT_OMEGA_M_BAR_GENERAL_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_PROJECTIONS_GENERAL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_ROD_PROJECTIONS_GENERAL_OUT_ORTHOGONALITY_LEN];
 } panda_rod_projections_general_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_rod_projections_general_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[4];
-  casadi_real* res[2];
+  casadi_real* res[4];
   casadi_int iw[1];
-  casadi_real w[79];
+  casadi_real w[104];
 } panda_rod_projections_general_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

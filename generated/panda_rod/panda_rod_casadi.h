@@ -62,7 +62,7 @@ const casadi_int* panda_rod_contact_sparsity_out(casadi_int i);
 int panda_rod_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_rod_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_rod_contact_SZ_ARG 3
-#define panda_rod_contact_SZ_RES 4
+#define panda_rod_contact_SZ_RES 5
 #define panda_rod_contact_SZ_IW 0
 #define panda_rod_contact_SZ_W 0
 int panda_rod_contact_dynamics(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -80,7 +80,7 @@ const casadi_int* panda_rod_contact_dynamics_sparsity_out(casadi_int i);
 int panda_rod_contact_dynamics_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_rod_contact_dynamics_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_rod_contact_dynamics_SZ_ARG 8
-#define panda_rod_contact_dynamics_SZ_RES 9
+#define panda_rod_contact_dynamics_SZ_RES 10
 #define panda_rod_contact_dynamics_SZ_IW 0
 #define panda_rod_contact_dynamics_SZ_W 0
 int panda_rod_decoupled_control(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -98,7 +98,7 @@ const casadi_int* panda_rod_decoupled_control_sparsity_out(casadi_int i);
 int panda_rod_decoupled_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_rod_decoupled_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_rod_decoupled_control_SZ_ARG 12
-#define panda_rod_decoupled_control_SZ_RES 7
+#define panda_rod_decoupled_control_SZ_RES 8
 #define panda_rod_decoupled_control_SZ_IW 0
 #define panda_rod_decoupled_control_SZ_W 0
 int panda_rod_decoupled_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -134,7 +134,7 @@ const casadi_int* panda_rod_force_loop_sparsity_out(casadi_int i);
 int panda_rod_force_loop_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_rod_force_loop_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_rod_force_loop_SZ_ARG 9
-#define panda_rod_force_loop_SZ_RES 6
+#define panda_rod_force_loop_SZ_RES 7
 #define panda_rod_force_loop_SZ_IW 0
 #define panda_rod_force_loop_SZ_W 0
 int panda_rod_projections(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -152,7 +152,7 @@ const casadi_int* panda_rod_projections_sparsity_out(casadi_int i);
 int panda_rod_projections_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_rod_projections_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_rod_projections_SZ_ARG 4
-#define panda_rod_projections_SZ_RES 5
+#define panda_rod_projections_SZ_RES 6
 #define panda_rod_projections_SZ_IW 0
 #define panda_rod_projections_SZ_W 0
 int panda_rod_projections_general(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -170,7 +170,7 @@ const casadi_int* panda_rod_projections_general_sparsity_out(casadi_int i);
 int panda_rod_projections_general_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_rod_projections_general_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_rod_projections_general_SZ_ARG 4
-#define panda_rod_projections_general_SZ_RES 2
+#define panda_rod_projections_general_SZ_RES 4
 #define panda_rod_projections_general_SZ_IW 0
 #define panda_rod_projections_general_SZ_W 0
 int panda_rod_complement(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

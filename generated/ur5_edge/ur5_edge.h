@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   ur5_edge_dynamics_eval                   <= 88 bytes
  *   ur5_edge_contact_eval                    <= 72 bytes
- *   ur5_edge_decoupled_control_eval          <= 176 bytes
+ *   ur5_edge_decoupled_control_eval          <= 464 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_EDGE_STATUS_* below. A refusal takes precedence over a
@@ -219,7 +219,7 @@ int ur5_edge_dynamics_eval_batch(long n, const ur5_edge_dynamics_in* in, ur5_edg
 /* sizeof of ur5_edge_dynamics_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_edge_dynamics_sizeof(int which);
 
-/* ==== ur5_edge_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta) ====
+/* ==== ur5_edge_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
  *
  * Inputs:
@@ -238,6 +238,9 @@ size_t ur5_edge_dynamics_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
  */
 #define UR5_EDGE_CONTACT_IN_Q_LEN 6
 #define UR5_EDGE_CONTACT_IN_Q_DOT_LEN 6
@@ -250,6 +253,7 @@ size_t ur5_edge_dynamics_sizeof(int which);
 #define UR5_EDGE_CONTACT_OUT_T_COLS 4
 #define UR5_EDGE_CONTACT_OUT_T_DOT_BETA_LEN 6
 #define UR5_EDGE_CONTACT_OUT_THETA_LEN 6
+#define UR5_EDGE_CONTACT_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[UR5_EDGE_CONTACT_IN_Q_LEN];
   casadi_real q_dot[UR5_EDGE_CONTACT_IN_Q_DOT_LEN];
@@ -260,11 +264,12 @@ typedef struct {
   casadi_real T[UR5_EDGE_CONTACT_OUT_T_LEN];
   casadi_real T_dot_beta[UR5_EDGE_CONTACT_OUT_T_DOT_BETA_LEN];
   casadi_real theta[UR5_EDGE_CONTACT_OUT_THETA_LEN];
+  casadi_real pivot_ratio[UR5_EDGE_CONTACT_OUT_PIVOT_RATIO_LEN];
 } ur5_edge_contact_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_edge_contact_in flushed;  /* the inputs with |x| < UR5_EDGE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[3];
-  casadi_real* res[4];
+  casadi_real* res[5];
   casadi_int iw[1];
   casadi_real w[76];
 } ur5_edge_contact_workspace;
@@ -283,8 +288,8 @@ int ur5_edge_contact_eval_batch(long n, const ur5_edge_contact_in* in, ur5_edge_
 /* sizeof of ur5_edge_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_edge_contact_sizeof(int which);
 
-/* ==== ur5_edge_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 176 bytes.
+/* ==== ur5_edge_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 464 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -299,7 +304,7 @@ size_t ur5_edge_contact_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
  *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
  *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
- *       checked: symmetric
+ *       checked: psd
  *   b_e[6] environment bias acceleration
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
  *   A[6x6, column-major] SPD map M6 -> F6 defining N' = A T (e.g. an inertia)
@@ -333,6 +338,9 @@ size_t ur5_edge_contact_sizeof(int which);
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
  */
 #define UR5_EDGE_DECOUPLED_CONTROL_IN_Q_LEN 6
 #define UR5_EDGE_DECOUPLED_CONTROL_IN_Q_DOT_LEN 6
@@ -363,6 +371,7 @@ size_t ur5_edge_contact_sizeof(int which);
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#define UR5_EDGE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
   casadi_real q[UR5_EDGE_DECOUPLED_CONTROL_IN_Q_LEN];
   casadi_real q_dot[UR5_EDGE_DECOUPLED_CONTROL_IN_Q_DOT_LEN];
@@ -385,13 +394,14 @@ typedef struct {
   casadi_real theta_dot_prime_cmd[UR5_EDGE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[UR5_EDGE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
   casadi_real pivot_ratio[UR5_EDGE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[UR5_EDGE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN];
 } ur5_edge_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_edge_decoupled_control_in flushed;  /* the inputs with |x| < UR5_EDGE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[7];
+  casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[211];
+  casadi_real w[247];
 } ur5_edge_decoupled_control_workspace;
 /* Evaluate once; returns a UR5_EDGE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
