@@ -110,10 +110,27 @@ def test_parse_vertices_builds_unit_force_columns():
     ({"vertices": [{"position": [0, 0, "a"], "normal": [0, 0, 1]}]}, "position"),
     ({"vertices": [{"position": [0, 0, 0], "normal": [0, 0, 1]}] * 2}, "linearly dependent"),
     ({"normal": [[1, 0, 0, 0, 0, 0]]}, "unknown field 'contact.normal'"),
+    ({"rank": 2, "unilateral": 1}, "contact.unilateral: true or false"),
+    ({"tangents": [[1, 0, 0, 0, 0, 0]], "unilateral": True}, "contact.unilateral: N is the"),
 ])
 def test_parse_contact_errors_name_the_field(table, message):
     with pytest.raises(ContactError, match=message):
         parse_contact(table, FRAME)
+
+
+@pytest.mark.parametrize(("table", "unilateral"), [
+    (FIG1, True),                                                  # a vertex only pushes
+    ({**FIG1, "unilateral": False}, False),
+    ({"normals": [[0, 0, 1, 0, 0, 0]]}, False),                    # normals: bilateral
+    ({"normals": [[0, 0, 1, 0, 0, 0]], "unilateral": True}, True),
+    ({"rank": 3}, False),
+    ({"tangents": [[1, 0, 0, 0, 0, 0]]}, False),
+])
+def test_parse_contact_unilateral_defaults(table, unilateral):
+    """``[contact] unilateral``: true by default for vertices (000 Fig. 1: a vertex touching a
+    face can only push), false for normals, rank and tangents, overridable except for
+    tangents (N is then a complement with arbitrary column signs: refused above)."""
+    assert parse_contact(table, FRAME).unilateral is unilateral
 
 
 def test_parse_tangents_of_the_cone_in_a_groove():

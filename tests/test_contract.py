@@ -197,7 +197,7 @@ def test_runtime_status_labels_come_from_the_manifest(tmp_path):
     fn = load(folder)["force_loop"]
     r = fn.inputs[2].shape[1]
     inputs = {p.name: np.zeros(p.shape) for p in fn.inputs}
-    inputs.update(dt=np.array([1e-3]), k_p=np.ones(r), k_i=np.ones(r))
+    inputs.update(dt=np.array([1e-3]), k_p=np.full(r, 0.5), k_i=np.ones(r))  # stable gains
     inputs["Lambda_0o"] = np.eye(6)  # N = 0: the Gram matrix N^T Lambda^-1 N is singular
     with pytest.raises(StatusError, match=r"status -5 \(SINGULAR_RELABELLED\)"):
         fn(**inputs)

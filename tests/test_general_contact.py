@@ -1006,10 +1006,10 @@ def _edge_along_normal(task) -> np.ndarray:
 
 def test_contact_pivot_refuses_coinciding_lines_of_action(tasks, modules):
     """``contact``'s pivot_ratio, the Cholesky ratio of N^T N: equal to numpy's
-    min_k L_kk^2 / max_j (N^T N)_jj (1e-9 relative) at random poses of every contact task; ur5_edge's
-    two vertices share their normal, so where the edge lies along it their lines of action
-    coincide, N has two equal columns and the call is SINGULAR (T_dot_beta would divide by
-    the clamped pivot); 1e-3 rad away (joint 4) it is NEAR_SINGULAR, 0.1 rad away OK."""
+    min_k L_kk^2 / max_j (N^T N)_jj (1e-9 relative) at random poses of every contact task;
+    ur5_edge's two vertices share their normal, so where the edge lies along it their lines
+    of action coincide, N has two equal columns and the call is SINGULAR (T_dot_beta would
+    divide by the clamped pivot); 1e-3 rad away (joint 4) it is NEAR_SINGULAR, 0.1 rad away OK."""
     rng = np.random.default_rng(1302)
     for name in ("panda_rod", "panda_plane", "ur5_cone_groove", "ur5_edge", "panda_push"):
         task, module = tasks[name], modules[name]
@@ -1047,7 +1047,9 @@ def test_force_loop_gain_region_is_the_proofs(modules):
     from hybridgen.derive.proofs.force_loop_000 import k_p as kp_s
     from hybridgen.derive.proofs.force_loop_000 import pi_force_loop
 
-    A, _, conditions = pi_force_loop()
+    A, poly, conditions = pi_force_loop()
+    z = sp.Symbol("z")
+    assert sp.expand(poly - (z**2 + (kp_s + ki_s * dt_s - 1) * z - kp_s)) == 0
     schur = sp.lambdify((kp_s, ki_s, dt_s), conditions)
     loop = sp.lambdify((kp_s, ki_s, dt_s), A)
     fn = modules["panda_rod"]["force_loop"]

@@ -6,7 +6,7 @@ import casadi as cs
 import numpy as np
 import pytest
 
-from hybridgen.derive.linalg import Cholesky, householder_complement
+from hybridgen.derive.linalg import Cholesky, HouseholderQR, householder_complement, orthogonality
 
 from reference import random_spd, rel_err
 
@@ -83,3 +83,46 @@ def test_pivot_ratio_bounds_the_condition_number(n):
             ratio = np.array(f(A)).item()
             true = np.linalg.cond(A)
             assert 1 / true * (1 - 1e-6) <= ratio <= 1e3 * n / true
+
+
+@pytest.mark.parametrize("n", [1, 2, 4, 6])
+def test_householder_qr_solve_and_pivot(n):
+    """HouseholderQR of a non-symmetric square X (cond 1e6): X^-1 B against numpy to 1e-8
+    relative (forward error ~ eps cond), pivot_ratio = min_k R_kk^2 / max_j |X_j|^2 against
+    numpy's R to 1e-9 relative; a rank-deficient X (a repeated column) gives ratio < 1e-28
+    and finite outputs."""
+    f = _evaluate(lambda X, B: (HouseholderQR(X).solve(B), HouseholderQR(X).pivot_ratio),
+                  (n, n), (n, 3))
+    rng = np.random.default_rng(40 + n)
+    for _ in range(20):
+        U, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        V, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        X = (U * np.geomspace(1.0, 1e-6, n)) @ V.T * rng.uniform(0.5, 5.0)
+        B = rng.standard_normal((n, 3))
+        Y, ratio = (np.array(v) for v in f(X, B))
+        assert rel_err(Y, np.linalg.solve(X, B)) < 1e-8
+        R = np.linalg.qr(X, mode="r")
+        expected = (np.diag(R) ** 2).min() / (np.linalg.norm(X, axis=0) ** 2).max()
+        assert abs(ratio.item() - expected) <= 1e-9 * expected
+        if n > 1:
+            X[:, 1] = X[:, 0]
+            Y, ratio = (np.array(v) for v in f(X, B))
+            assert ratio.item() < 1e-28 and np.isfinite(Y).all()
+
+
+def test_orthogonality_is_the_tolerance_less_the_largest_cosine():
+    """orthogonality(X, Y, tol) = tol - max_ij |X_i^T Y_j| / (|X_i| |Y_j|) against numpy
+    (1e-15 absolute), invariant under a scaling of any column by 1e-6..1e6; a zero column
+    pairs to 0 (finite)."""
+    X_s, Y_s = cs.SX.sym("X", 6, 2), cs.SX.sym("Y", 6, 4)
+    f = cs.Function("f", [X_s, Y_s], [orthogonality(X_s, Y_s, 1e-9)])
+    rng = np.random.default_rng(45)
+    for _ in range(20):
+        X, Y = rng.standard_normal((6, 2)), rng.standard_normal((6, 4))
+        cos = np.abs(X.T @ Y) / np.outer(np.linalg.norm(X, axis=0), np.linalg.norm(Y, axis=0))
+        value = float(f(X, Y))
+        assert abs(value - (1e-9 - cos.max())) < 1e-15
+        scales = 10.0 ** rng.uniform(-6, 6, 4)
+        assert abs(float(f(X, Y * scales)) - value) < 1e-15
+    X[:, 0] = 0.0
+    assert np.isfinite(float(f(X, Y)))

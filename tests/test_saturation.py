@@ -238,7 +238,7 @@ def test_functions_without_a_torque_command_keep_nothing():
     fn = load(ROOT / "generated" / "panda_rod")["force_loop"]
     values = {p.name: np.zeros(p.shape) for p in fn.inputs}
     r = fn.inputs[2].shape[1]
-    values.update(dt=np.array([1e-3]), k_p=np.ones(r), k_i=np.ones(r), Lambda_0o=np.eye(6))
+    values.update(dt=np.array([1e-3]), k_p=np.full(r, 0.5), k_i=np.ones(r), Lambda_0o=np.eye(6))
     with pytest.raises(StatusError) as err:
         fn(**values)
     assert err.value.kept == {}

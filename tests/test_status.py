@@ -118,8 +118,39 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
         if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
             values["q"] = unit_pairs(fn.task, values["q"])
-        samples.append(values)
+        samples.append(PRECONDITIONS.get(fn.name, lambda v, g: v)(values, rng))
     return samples
+
+
+def _complement(basis: str, other: str) -> Callable[[dict, np.random.Generator], dict]:
+    """``other`` replaced by a basis of null(basis^T) (the N^T T = 0, S1^T T2 = 0 of the
+    functions' ``orthogonality`` condition)."""
+    def recipe(values: dict, rng: np.random.Generator) -> dict:
+        X = np.asarray(values[basis], dtype=float).reshape(6, -1)
+        _, _, Vt = np.linalg.svd(X.T)
+        Y = Vt[X.shape[1]:].T * rng.uniform(0.5, 2.0)
+        return {**values, other: Y.reshape(np.shape(values[other]))}
+    return recipe
+
+
+def _stable_force_gains(values: dict, rng: np.random.Generator) -> dict:
+    """k_p in [0, 0.5]: inside the force loop's region -1 < k_p < 1 - k_i dt / 2 (its
+    ``stability`` condition) for every k_i in [0, 1] and dt in DT_RANGE."""
+    return {**values, "k_p": rng.uniform(0.0, 0.5, np.shape(values["k_p"]))}
+
+
+# Function kind -> inputs a condition output bounds (the force loop's gains: its stability
+# region), which an overflow test cannot scale without a refusal first.
+BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
+# Function kind -> the change that makes a sample satisfy its ``condition`` outputs (a
+# precondition the kernel evaluates, which uniform random inputs break).
+PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
+    **dict.fromkeys(("projections", "projections_general", "contact_dynamics",
+                     "decoupled_control"), _complement("N", "T")),
+    **dict.fromkeys(("special_basis", "unknown_env_contact", "unknown_env_control"),
+                    _complement("S1", "T2")),
+    "force_loop": _stable_force_gains,
+}
 
 
 def _continuous(task: str) -> bool:
@@ -352,6 +383,8 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "decoupled_control": _zero_column("N"),
     "contact_dynamics": _zero_column("N"),
     "projections": _zero_column("N"),
+    "projections_general": lambda values: {  # a column of N' in range N = null(T^T)
+        **values, "N_prime": np.column_stack([values["N"][:, 0], values["N_prime"][:, 1:]])},
     "complement": _zero_column("N"),
     "force_loop": _zero_column("N"),
     "special_basis": _repeated_column("S1"),
@@ -369,7 +402,11 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
 # reaches SINGULAR here; tests/test_dynamic_environment.py generates an environment whose T
 # loses rank and shows SINGULAR for each of them
 # (test_geometric_pivots_refuse_a_rank_deficient_T).
-GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates"}
+# ``contact`` (paper 000): the Gram matrix N^T N of the task's own contacts, of full rank at
+# every pose of the committed tasks but ur5_edge's, whose two parallel lines of action coincide
+# only where the edge lies along the normal; tests/test_general_contact.py drives it there
+# (test_contact_pivot_refuses_coinciding_lines_of_action).
+GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates", "contact"}
 # (task, function) whose pivot output is a constant: no input can make it singular. Checked
 # structurally (the derived pivot output depends on no input) by the test.
 CONSTANT_PIVOT = {
@@ -573,6 +610,8 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
             continue  # a range input scaled by 1e200 is refused by its range check
         if port.name == "q" and _continuous(task):
             continue  # (cos, sin) pairs scaled by 1e200 are refused by unit_pairs
+        if port.name in BOUNDED_BY_CONDITION.get(fn_name, ()):
+            continue  # scaled by 1e200 it leaves its condition's region: INVALID_INPUT
         samples = [{**values, port.name: values[port.name] * 1e200}
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)

@@ -11,7 +11,8 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import load
+from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
 from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
 from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment
 
@@ -435,3 +436,79 @@ def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs, push_q
         record_error("panda_push", f"{name}: |s - s_pred| / max |s|",
                      gap_s / float(np.abs(log["s"]).max()), steps)
         assert gap_alpha <= bound_alpha, (name, gap_alpha, bound_alpha)
+
+
+# --- preconditions checked in the generated code (issue 13, docs/safety.md) ------------------
+
+
+def _push_inputs(fn, rng, S1, T2):
+    values = {}
+    for p in fn.inputs:
+        if p.name == "Phi_r":
+            values[p.name] = random_spd(rng, cond=10.0)
+        elif p.name == "Phi_e":
+            values[p.name] = random_spsd(rng, 3)
+        elif p.name == "q":
+            values[p.name] = PANDA_READY + 0.3 * rng.standard_normal(7)
+        else:
+            values[p.name] = rng.uniform(-1.0, 1.0, p.shape)
+    return {**values, "S1": S1, "T2": T2}
+
+
+def _status(fn, **values):
+    try:
+        fn(**values)
+    except (StatusError, InputError):
+        pass
+    return fn.last_status
+
+
+@pytest.mark.parametrize("fn_name", ["special_basis", "unknown_env_contact",
+                                     "unknown_env_control"])
+def test_T2_not_reciprocal_to_S1_is_refused(fn_name, push_task):
+    """S1^T T2 = 0 (Sec. 5, 004) as the ``orthogonality`` condition (ORTHOGONALITY_TOLERANCE
+    less the largest cosine between a column of S1 and one of T2), on panda_push (d = 1):
+    T2 = null(S1^T) + eps S1 c with eps log-uniform in [1e-12, 1e2] (large eps: T2 nearly
+    inside span(S1), [S1 T2] nearly rank-deficient). The output equals numpy's value to 1e-15
+    where accepted, the call is refused (INVALID_INPUT) exactly where the cosine exceeds 1e-9.
+    The former code returned status 0 for T2 = S1 c + 1e-8 w with |[S1 S2]^T [T1 T2] - 1| =
+    6.0 (pivot ratio 0.048: no pivot sees it)."""
+    _, module = push_task
+    fn = module[fn_name]
+    rng = np.random.default_rng(1310)
+    refused = accepted = 0
+    for _ in range(40):
+        T2_0, S1 = random_contact(rng, 1)
+        eps = 10.0 ** rng.uniform(-12, 2)
+        tilt = S1 @ rng.standard_normal((5, 1))
+        T2 = T2_0 + eps * np.linalg.norm(T2_0) * tilt / np.linalg.norm(tilt)
+        cosine = float((np.abs(S1.T @ T2).ravel()
+                        / (np.linalg.norm(S1, axis=0) * np.linalg.norm(T2))).max())
+        values = _push_inputs(fn, rng, S1, T2)
+        status = _status(fn, **values)
+        if cosine < ORTHOGONALITY_TOLERANCE:
+            assert status in (0, 2, 3), status
+            out = fn(**values)
+            assert abs(out["orthogonality"].item() - (ORTHOGONALITY_TOLERANCE - cosine)) < 1e-15
+            accepted += 1
+        else:
+            assert status == -6, (status, cosine)
+            refused += 1
+    assert refused >= 10 and accepted >= 5, (refused, accepted)
+
+
+def test_environment_inverse_inertia_of_12_must_be_psd(push_task):
+    """unknown_env_contact's Phi_e is checked ``psd``: rank-3 PSD accepted, one eigenvalue
+    set to -1e-6 of the largest refused (INVALID_INPUT naming Phi_e); the former symmetric
+    check accepted an indefinite environment inertia."""
+    _, module = push_task
+    fn = module["unknown_env_contact"]
+    rng = np.random.default_rng(1311)
+    for _ in range(10):
+        T2, S1 = random_contact(rng, 1)
+        values = _push_inputs(fn, rng, S1, T2)
+        assert _status(fn, **values) in (0, 2)
+        w, V = np.linalg.eigh(values["Phi_e"])
+        w[0] = -1e-6 * w[-1]
+        with pytest.raises(InputError, match="input 'Phi_e'"):
+            fn(**{**values, "Phi_e": (V * w) @ V.T})
