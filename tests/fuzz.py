@@ -30,6 +30,7 @@ import argparse
 import json
 import subprocess
 import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -199,23 +200,72 @@ GENERATORS = {"valid": _valid, "random": _random, "extreme": _extreme,
               "structured": _structured}
 
 
+def _complement(basis: str, other: str) -> Callable[[dict, np.random.Generator], dict]:
+    """``other`` replaced by a basis of null(basis^T) (the N^T T = 0, S1^T T2 = 0 of the
+    functions' ``orthogonality`` condition)."""
+    def recipe(values: dict, rng: np.random.Generator) -> dict:
+        X = np.asarray(values[basis], dtype=float).reshape(6, -1)
+        if not np.isfinite(X).all():  # an extreme basis: nothing to be orthogonal to
+            return values
+        _, _, Vt = np.linalg.svd(X.T)
+        Y = Vt[X.shape[1]:].T * rng.uniform(0.5, 2.0)
+        return {**values, other: Y.reshape(np.shape(values[other]))}
+    return recipe
+
+
+def _stable_force_gains(values: dict, rng: np.random.Generator) -> dict:
+    """k_p in [0, 0.5]: inside the force loop's region -1 < k_p < 1 - k_i dt / 2 (its
+    ``stability`` condition) for every k_i in [0, 1] and dt in DT_RANGE."""
+    return {**values, "k_p": rng.uniform(0.0, 0.5, np.shape(values["k_p"]))}
+
+
+def _pushing(values: dict, rng: np.random.Generator) -> dict:
+    """lambda_d >= 0 (the lambda_d_unilateral condition of a surface with unilateral columns;
+    harmless on bilateral ones)."""
+    return {**values, "lambda_d": np.abs(values["lambda_d"])}
+
+
+PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
+    **dict.fromkeys(("projections", "projections_general", "contact_dynamics",
+                     "decoupled_control"), _complement("N", "T")),
+    **dict.fromkeys(("special_basis", "unknown_env_contact", "unknown_env_control"),
+                    _complement("S1", "T2")),
+    "force_loop": _stable_force_gains,
+    "cole_control": _pushing,
+}
+"""Function kind -> the change that makes an input set satisfy its ``condition`` outputs (a
+precondition the kernel evaluates, which independent random inputs break)."""
+
+
+def satisfy_preconditions(fn: str, values: dict, rng: np.random.Generator,
+                          keep: tuple[str, ...] = ()) -> dict:
+    """``values`` changed by PRECONDITIONS[fn], except the ports in ``keep`` (a fuzzed port
+    stays as drawn: a random N still gets an orthogonal T, a random T is not repaired)."""
+    repaired = PRECONDITIONS.get(fn, lambda v, g: v)(values, rng)
+    return {name: values[name] if name in keep else repaired[name] for name in values}
+
+
 def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int,
-           pairs: tuple[int, ...] = ()) -> np.ndarray:
+           pairs: tuple[int, ...] = (), fn: str = "") -> np.ndarray:
     """count flat input rows of class ``kind``: in every row one port (``random``,
     ``extreme``, ``structured``) or every port (``valid``) is drawn from the class, the others
-    valid (a valid q with unit (cos, sin) pairs at ``pairs``, the continuous joints)."""
+    valid (a valid q with unit (cos, sin) pairs at ``pairs``, the continuous joints; the
+    preconditions of function kind ``fn`` met, ``satisfy_preconditions``, but by the port
+    drawn from another class)."""
     rng = np.random.default_rng(seed)
     rows = np.empty((count, sum(p.size for p in fn_ports)))
     for r in range(count):
         target = rng.integers(len(fn_ports))
-        parts = []
+        values = {}
         for i, port in enumerate(fn_ports):
             draw = GENERATORS[kind] if (kind == "valid" or i == target) else _valid
             value = draw(port, rng)
             if port.name == "q" and draw is _valid:
                 value = _unit_pairs(value, pairs)
-            parts.append(_flat(port, value))
-        rows[r] = np.concatenate(parts)
+            values[port.name] = value
+        keep = () if kind == "valid" else (fn_ports[target].name,)
+        values = satisfy_preconditions(fn, values, rng, keep)
+        rows[r] = np.concatenate([_flat(port, values[port.name]) for port in fn_ports])
     return rows
 
 
@@ -261,7 +311,7 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
     codes = {int(c) for c in manifest["contract"]["status_codes"]}
     fn_in, fn_out = ports(spec["inputs"]), ports(spec["outputs"])
     pairs = tuple(j["idx_q"] for j in manifest["robot"]["joints"] if j["kind"] == "continuous")
-    rows = inputs(fn_in, kind, count, seed, pairs)
+    rows = inputs(fn_in, kind, count, seed, pairs, fn)
     binary = driver(task_dir, build_dir)
     which = list(manifest["functions"]).index(fn)
     src = build_dir / f"{task_dir.name}_{fn}_{kind}.in"

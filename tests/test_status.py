@@ -29,6 +29,7 @@ from functools import cache
 from pathlib import Path
 
 import contract_probe
+import fuzz
 import numpy as np
 import pytest
 
@@ -134,7 +135,7 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
         if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
             values["q"] = unit_pairs(fn.task, values["q"])
-        values = PRECONDITIONS.get(fn.name, lambda v, g: v)(values, rng)
+        values = fuzz.satisfy_preconditions(fn.name, values, rng)
         if (any("condition" in p["checks"] for p in fn.spec["outputs"])
                 and c_batch(fn.task, fn, [values])[0][0] == CODE["INVALID_INPUT"]):
             continue
@@ -142,37 +143,9 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
     return samples
 
 
-def _complement(basis: str, other: str) -> Callable[[dict, np.random.Generator], dict]:
-    """``other`` replaced by a basis of null(basis^T) (the N^T T = 0, S1^T T2 = 0 of the
-    functions' ``orthogonality`` condition)."""
-    def recipe(values: dict, rng: np.random.Generator) -> dict:
-        X = np.asarray(values[basis], dtype=float).reshape(6, -1)
-        _, _, Vt = np.linalg.svd(X.T)
-        Y = Vt[X.shape[1]:].T * rng.uniform(0.5, 2.0)
-        return {**values, other: Y.reshape(np.shape(values[other]))}
-    return recipe
-
-
-def _stable_force_gains(values: dict, rng: np.random.Generator) -> dict:
-    """k_p in [0, 0.5]: inside the force loop's region -1 < k_p < 1 - k_i dt / 2 (its
-    ``stability`` condition) for every k_i in [0, 1] and dt in DT_RANGE."""
-    return {**values, "k_p": rng.uniform(0.0, 0.5, np.shape(values["k_p"]))}
-
-
 # Function kind -> inputs a condition output bounds (the force loop's gains: its stability
 # region), which an overflow test cannot scale without a refusal first.
 BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
-# Function kind -> the change that makes a sample satisfy its ``condition`` outputs (a
-# precondition the kernel evaluates, which uniform random inputs break).
-PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
-    **dict.fromkeys(("projections", "projections_general", "contact_dynamics",
-                     "decoupled_control"), _complement("N", "T")),
-    **dict.fromkeys(("special_basis", "unknown_env_contact", "unknown_env_control"),
-                    _complement("S1", "T2")),
-    "force_loop": _stable_force_gains,
-}
-
-
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
