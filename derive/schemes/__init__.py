@@ -19,6 +19,7 @@ from . import (
     dynamic_environment,
     general_contact,
     multifinger,
+    parallel_tracking,
     unknown_environment,
 )
 
@@ -48,7 +49,8 @@ def _registry(*groups: Iterable[Derivation]) -> Registry:
 
 DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
-    constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS)
+    constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
+    parallel_tracking.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:
