@@ -1,0 +1,407 @@
+"""Paper 002's tracking laws (derive/schemes/parallel_tracking.py) on the generated C.
+
+Each law against an independent numpy implementation on Pinocchio's terms (random states and
+inputs); the closed loops (18) and (32) on Pinocchio's forward dynamics (the null-space damping
+of the Panda changes τ, not ẍ); the refusals; short closed loops at 1 kHz on a Pinocchio plant
+pressing a tilted compliant plane f = k n nᵀ (x − x0) (unilateral), written here: the force
+error vanishes and x settles at the equilibrium (44); the printed (42) read with
+Δ = desired − actual diverges where the law as derived converges.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_task_space import (
+    CASES,
+    STATES,
+    parameters,
+    random_inertias,
+    random_states,
+    reference,
+    singular_configuration,
+)
+
+from hybridgen.derive.robot import effort_limits, joint_damping
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import InputError, StatusError, load
+
+from conftest import record_error
+from reference import rel_err
+
+ROOT = Path(__file__).resolve().parents[1]
+ID_GAINS = {"m_d": 1.0, "k_P": 2500.0, "k_D": 100.0, "k_F": 0.5, "k_I": 20.0}
+PB_GAINS = {"k_D": 200.0, "lambda_1": 40.0, "lambda_2": 0.04}
+K_N = 2.0
+
+
+@pytest.fixture(scope="module")
+def tasks():
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CASES}
+
+
+@pytest.fixture(scope="module")
+def modules():
+    return {name: load(ROOT / "generated" / name) for name in CASES}
+
+
+def random_inputs(rng: np.random.Generator, x: np.ndarray, nv: int) -> dict[str, np.ndarray]:
+    inputs = {"x_d": x + 0.02 * rng.standard_normal(3), "x_d_dot": rng.standard_normal(3),
+              "x_d_ddot": rng.standard_normal(3), "f_d": 10 * rng.standard_normal(3),
+              "f_meas": 10 * rng.standard_normal(3), "z": rng.standard_normal(3),
+              "dt": np.array([1e-3])}
+    if nv > 3:
+        inputs["k_N"] = np.array([K_N])
+    return inputs
+
+
+def _gains(values: dict[str, float]) -> dict[str, np.ndarray]:
+    return {k: np.array([v]) for k, v in values.items()}
+
+
+def null_space_damping(ref, q_dot: np.ndarray) -> np.ndarray:
+    """−(1 − J_Aᵀ J̄ᵀ) k_N q̇ (zero for m = n, where J_Aᵀ J̄ᵀ = 1)."""
+    tau_0 = -K_N * q_dot
+    return tau_0 - ref.J.T @ (ref.J_bar.T @ tau_0)
+
+
+def numpy_inverse_dynamics(ref, q_dot, inp) -> tuple[np.ndarray, np.ndarray]:
+    """(17), (19)–(21) with f = −f_meas, Δf = f_d − f: (u, a)."""
+    g = {k: inp[k].item() for k in ID_GAINS}
+    x_dot = ref.J @ q_dot
+    delta_f = inp["f_d"] + inp["f_meas"]
+    a = inp["x_d_ddot"] + (g["k_D"] * (inp["x_d_dot"] - x_dot) + g["k_P"] * (inp["x_d"] - ref.x)
+                           + g["k_F"] * delta_f + g["k_I"] * inp["z"]) / g["m_d"]
+    u = ref.B @ a + ref.C @ x_dot + ref.mu_N + ref.g - inp["f_meas"]
+    return u, a
+
+
+def numpy_reference(ref, q_dot, inp, sign: float = 1.0):
+    """(42)–(43): r = ẋ_d + λ₁ Δx + λ₂ ∫Δf, ṙ = ẍ_d + λ₁ Δẋ + λ₂ Δf (sign = +1, Δ = desired −
+    actual); sign = −1 is the printed (42)–(43) read with that Δ."""
+    l1, l2 = sign * inp["lambda_1"].item(), sign * inp["lambda_2"].item()
+    x_dot = ref.J @ q_dot
+    r = inp["x_d_dot"] + l1 * (inp["x_d"] - ref.x) + l2 * inp["z"][:3]
+    r_dot = inp["x_d_ddot"] + l1 * (inp["x_d_dot"] - x_dot) + l2 * (inp["f_d"] + inp["f_meas"])
+    return r, r_dot, x_dot - r
+
+
+def numpy_passivity(ref, q_dot, inp, sign: float = 1.0) -> np.ndarray:
+    """(28): u = B ṙ + C r + μ_N + g − k_D (ẋ − r) + f, f = −f_meas."""
+    r, r_dot, e = numpy_reference(ref, q_dot, inp, sign)
+    return (ref.B @ r_dot + ref.C @ r + ref.mu_N + ref.g - inp["k_D"].item() * e
+            - inp["f_meas"])
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_inverse_dynamics_law_is_17_19_21_and_closes_the_loop_18(name, tasks, modules):
+    """τ = J_Aᵀ u (+ null-space damping) against numpy; on Pinocchio's forward dynamics with
+    the measured force acting on the robot, ẍ = a (18); the state update z + Δt Δf; the margin
+    k_D k_F − m_d k_I."""
+    task, fn = tasks[name], modules[name]["parallel_inverse_dynamics"]
+    model, frame = task.robot.model, task.robot.frame_id
+    data = model.createData()
+    rng = np.random.default_rng(11)
+    worst = loop = 0.0
+    for q, q_dot in random_states(name, 11):
+        ref = reference(model, frame, q, q_dot)
+        inp = {**random_inputs(rng, ref.x, model.nv), **_gains(ID_GAINS)}
+        out = fn(q=q, q_dot=q_dot, **inp)
+        u, a = numpy_inverse_dynamics(ref, q_dot, inp)
+        tau = ref.J.T @ u + null_space_damping(ref, q_dot)
+        worst = max(worst, rel_err(out["tau_unsaturated"], tau), rel_err(out["u"], u),
+                    rel_err(out["a"], a))
+        np.testing.assert_allclose(out["z_next"], inp["z"] + 1e-3 * (inp["f_d"]
+                                                                     + inp["f_meas"]),
+                                   rtol=1e-14)
+        q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ inp["f_meas"])
+        loop = max(loop, rel_err(ref.J @ q_ddot + ref.J_dot_q_dot, out["a"]))
+        assert out["margin"].item() == pytest.approx(100.0 * 0.5 - 1.0 * 20.0, rel=1e-15)
+    record_error(name, "parallel_inverse_dynamics", worst, STATES)
+    record_error(name, "closed loop (18)", loop, STATES)
+    assert worst < 1e-9 and loop < 1e-9
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_passivity_law_is_28_42_43_and_closes_the_loop_32(name, tasks, modules):
+    """τ against numpy; on the forward dynamics, e = ẋ − r obeys B ė + C e + k_D e = 0 (32)
+    with ė = ẍ − ṙ; for the Panda a different k_N changes τ, not ẍ."""
+    task, fn = tasks[name], modules[name]["parallel_passivity"]
+    model, frame = task.robot.model, task.robot.frame_id
+    data = model.createData()
+    rng = np.random.default_rng(12)
+    worst = loop = 0.0
+    for q, q_dot in random_states(name, 12):
+        ref = reference(model, frame, q, q_dot)
+        inp = {**random_inputs(rng, ref.x, model.nv), **_gains(PB_GAINS)}
+        out = fn(q=q, q_dot=q_dot, **inp)
+        u = numpy_passivity(ref, q_dot, inp)
+        r, r_dot, e = numpy_reference(ref, q_dot, inp)
+        worst = max(worst, rel_err(out["tau_unsaturated"],
+                                   ref.J.T @ u + null_space_damping(ref, q_dot)),
+                    rel_err(out["r"], r), rel_err(out["r_dot"], r_dot), rel_err(out["e"], e))
+        q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ inp["f_meas"])
+        e_dot = ref.J @ q_ddot + ref.J_dot_q_dot - r_dot
+        residual = ref.B @ e_dot + ref.C @ e + PB_GAINS["k_D"] * e
+        loop = max(loop, np.linalg.norm(residual) / np.linalg.norm(PB_GAINS["k_D"] * e))
+        if model.nv > 3:
+            other = fn(q=q, q_dot=q_dot, **{**inp, "k_N": np.array([5 * K_N])})
+            assert rel_err(other["tau_unsaturated"], out["tau_unsaturated"]) > 1e-4
+            q_ddot2 = pin.aba(model, data, q, q_dot,
+                              other["tau_unsaturated"] + ref.J.T @ inp["f_meas"])
+            assert rel_err(ref.J @ q_ddot2, ref.J @ q_ddot) < 1e-10
+    record_error(name, "parallel_passivity", worst, STATES)
+    record_error(name, "closed loop (32)", loop, STATES)
+    assert worst < 1e-9 and loop < 1e-9
+
+
+
+def regressor_columns(model: pin.Model, frame: int, q, q_dot, r, r_dot) -> np.ndarray:
+    """Y column by column: the column of parameter j is B ṙ + C r + g of the model whose
+    parameters are the unit vector e_j (everything is linear in π; Pinocchio does not need a
+    physical inertia for crba, the Coriolis matrix and gravity)."""
+    p = 10 * (model.njoints - 1)
+    columns = []
+    J = reference(model, frame, q, q_dot).J
+    for j in range(p):
+        unit = model.copy()
+        pi = np.zeros(p)
+        pi[j] = 1.0
+        for i in range(1, model.njoints):
+            unit.inertias[i] = pin.Inertia.FromDynamicParameters(pi[10 * (i - 1): 10 * i])
+        data = unit.createData()
+        M = pin.crba(unit, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        C_q = pin.computeCoriolisMatrix(unit, data, q, q_dot)
+        g_q = pin.computeGeneralizedGravity(unit, data, q)
+        pin.computeJointJacobiansTimeVariation(unit, data, q, q_dot)
+        J_dot = pin.getFrameJacobianTimeVariation(unit, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+        Jinv = np.linalg.inv(J)
+        B = Jinv.T @ M @ Jinv
+        C = Jinv.T @ (C_q - M @ Jinv @ J_dot) @ Jinv
+        columns.append(B @ r_dot + C @ r + Jinv.T @ g_q)
+    return np.column_stack(columns)
+
+
+def test_adaptive_law_is_29_41(tasks, modules):
+    """u = Y π̂ − k_D e + f (29) with Y π̂ = B̂ ṙ + Ĉ r + ĝ of a model with random inertias π̂,
+    and π̂̇ = −Γ⁻¹ Yᵀ e (41) with Y built column by column from Pinocchio; z_next = z + Δt ż."""
+    task, fn = tasks["ur5_parallel"], modules["ur5_parallel"]["parallel_passivity_adaptive"]
+    model, frame = task.robot.model, task.robot.frame_id
+    rng = np.random.default_rng(13)
+    worst = 0.0
+    for q, q_dot in random_states("ur5_parallel", 13, count=3):
+        ref = reference(model, frame, q, q_dot)
+        hat = random_inertias(model, rng)
+        pi_hat = parameters(hat)
+        A = rng.standard_normal((30, 30))
+        Gamma = A @ A.T / 30 + np.eye(30)
+        inp = {**random_inputs(rng, ref.x, 3), **_gains(PB_GAINS), "Gamma": Gamma}
+        inp["z"] = np.concatenate([inp["z"], pi_hat])
+        out = fn(q=q, q_dot=q_dot, **inp)
+        r, r_dot, e = numpy_reference(ref, q_dot, inp)
+        ref_hat = reference(hat, frame, q, q_dot)
+        u = (ref_hat.B @ r_dot + ref_hat.C @ r + ref_hat.g - PB_GAINS["k_D"] * e
+             - inp["f_meas"])
+        Y = regressor_columns(model, frame, q, q_dot, r, r_dot)
+        pi_hat_dot = -np.linalg.solve(Gamma, Y.T @ e)
+        z_next = np.concatenate([inp["z"][:3] + 1e-3 * (inp["f_d"] + inp["f_meas"]),
+                                 pi_hat + 1e-3 * pi_hat_dot])
+        worst = max(worst, rel_err(out["u"], u), rel_err(out["tau_unsaturated"], ref.J.T @ u),
+                    rel_err(out["pi_hat_dot"], pi_hat_dot), rel_err(out["z_next"], z_next))
+    record_error("ur5_parallel", "parallel_passivity_adaptive", worst, 3)
+    assert worst < 1e-9
+
+
+# --- refusals ------------------------------------------------------------------------------
+
+
+def _safe(task, q, q_dot) -> np.ndarray:
+    """g − D q̇, clipped to the effort limits (as every torque output)."""
+    model = task.robot.model
+    limit = np.array(effort_limits(task))
+    return np.clip(pin.computeGeneralizedGravity(model, model.createData(), q)
+                   - np.array(joint_damping(task)) * q_dot, -limit, limit)
+
+
+def test_bad_gains_and_sample_times_are_refused_naming_the_input(tasks, modules):
+    """Non-SPD Γ, a gain ≤ 0, Δt ≤ 0: INVALID_INPUT naming the input, τ_safe kept."""
+    task, mod = tasks["ur5_parallel"], modules["ur5_parallel"]
+    q, q_dot = random_states("ur5_parallel", 14, count=1)[0]
+    ref = reference(task.robot.model, task.robot.frame_id, q, q_dot)
+    rng = np.random.default_rng(14)
+    plain = random_inputs(rng, ref.x, 3)
+    base = {**plain, **_gains(PB_GAINS)}
+    adaptive = {**base, "Gamma": np.eye(30), "z": np.zeros(33)}
+    bad_gamma = np.eye(30)
+    bad_gamma[4, 4] = -1.0
+    cases = [("parallel_passivity_adaptive", adaptive, "Gamma", bad_gamma),
+             ("parallel_passivity_adaptive", adaptive, "dt", np.array([0.0])),
+             ("parallel_passivity", base, "dt", np.array([-1e-3])),
+             ("parallel_passivity", base, "lambda_2", np.array([-0.04])),
+             ("parallel_inverse_dynamics", {**plain, **_gains(ID_GAINS)}, "k_I",
+              np.array([0.0]))]
+    for fn, inputs, port, bad in cases:
+        mod[fn](q=q, q_dot=q_dot, **inputs)
+        with pytest.raises(InputError, match=f"'{port}'") as info:
+            mod[fn](q=q, q_dot=q_dot, **{**inputs, port: bad})
+        np.testing.assert_allclose(info.value.kept["tau_safe"], _safe(task, q, q_dot),
+                                   rtol=1e-12)
+
+
+def test_a_singular_J_A_and_a_nonfinite_state_are_refused_with_the_safe_torque(tasks, modules):
+    """At det J_A = 0: SINGULAR; a NaN in the state z: NONFINITE_INPUT naming z. Both keep
+    τ_safe = g − D q̇ (the caller's state is an input: it stays as it was)."""
+    task, mod = tasks["ur5_parallel"], modules["ur5_parallel"]
+    q = singular_configuration(task.robot.model, task.robot.frame_id)
+    q_dot = np.array([0.1, -0.2, 0.1])
+    inputs = {**random_inputs(np.random.default_rng(15), np.zeros(3), 3), **_gains(ID_GAINS)}
+    with pytest.raises(StatusError, match="SINGULAR") as info:
+        mod["parallel_inverse_dynamics"](q=q, q_dot=q_dot, **inputs)
+    np.testing.assert_allclose(info.value.kept["tau_safe"], _safe(task, q, q_dot), rtol=1e-12)
+    q_ok = q + np.array([0.0, 0.0, 0.3])
+    z = np.array([0.0, np.nan, 0.0])
+    with pytest.raises(InputError, match="'z'") as err:
+        mod["parallel_inverse_dynamics"](q=q_ok, q_dot=q_dot, **{**inputs, "z": z})
+    np.testing.assert_allclose(err.value.kept["tau_safe"], _safe(task, q_ok, q_dot),
+                               rtol=1e-12)
+    assert np.isnan(z[1])
+
+
+# --- closed loops on a compliant plane -----------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Plane:
+    """f (on the robot) = −k n nᵀ (x − x0) while nᵀ (x − x0) > 0 (pressed), else 0; n points
+    into the environment."""
+
+    n: np.ndarray
+    x0: np.ndarray
+    k: float
+
+    def force_on_robot(self, x: np.ndarray) -> np.ndarray:
+        depth = float(self.n @ (x - self.x0))
+        return -self.k * depth * self.n if depth > 0 else np.zeros(3)
+
+
+def simulate(task, plane: Plane, law: Callable, q0: np.ndarray, z0: np.ndarray,
+             steps: int, dt: float = 1e-3, substeps: int = 4):
+    """Zero-order-hold control at 1/dt, RK4 of Pinocchio's forward dynamics with the plane's
+    force at the task point. ``law(q, q_dot, f_meas, z) -> (tau, z_next)``. Returns the
+    positions and measured forces at the samples."""
+    model, frame = task.robot.model, task.robot.frame_id
+    data = model.createData()
+
+    def position_and_jacobian(q):
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        return (data.oMf[frame].translation.copy(),
+                pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3])
+
+    def acceleration(q, v, tau):
+        x, J = position_and_jacobian(q)
+        return pin.aba(model, data, q, v, tau + J.T @ plane.force_on_robot(x))
+
+    q, v, z = q0.copy(), np.zeros(model.nv), z0.copy()
+    xs, fs = [], []
+    h = dt / substeps
+    for _ in range(steps):
+        x, _ = position_and_jacobian(q)
+        f_meas = plane.force_on_robot(x)
+        xs.append(x)
+        fs.append(f_meas)
+        tau, z = law(q, v, f_meas, z)
+        for _ in range(substeps):
+            k1v, k1a = v, acceleration(q, v, tau)
+            q2, v2 = pin.integrate(model, q, 0.5 * h * k1v), v + 0.5 * h * k1a
+            k2v, k2a = v2, acceleration(q2, v2, tau)
+            q3, v3 = pin.integrate(model, q, 0.5 * h * k2v), v + 0.5 * h * k2a
+            k3v, k3a = v3, acceleration(q3, v3, tau)
+            q4, v4 = pin.integrate(model, q, h * k3v), v + h * k3a
+            k4v, k4a = v4, acceleration(q4, v4, tau)
+            q = pin.integrate(model, q, h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v))
+            v = v + h / 6 * (k1a + 2 * k2a + 2 * k3a + k4a)
+    return np.array(xs), np.array(fs)
+
+
+def _scene(task, q0: np.ndarray, k: float):
+    """A plane tilted from the world vertical through the frame's start position, a desired
+    point 1 cm along the plane and 5 mm behind it, f_d = 10 N along n."""
+    model, frame = task.robot.model, task.robot.frame_id
+    x_start = reference(model, frame, q0, np.zeros(model.nv)).x
+    n = np.array([0.2, -0.1, -1.0])
+    n /= np.linalg.norm(n)
+    t = np.cross(n, [1.0, 0.0, 0.0])
+    t /= np.linalg.norm(t)
+    plane = Plane(n, x_start, k)
+    x_d = x_start + 0.01 * t + 0.005 * n
+    return plane, x_d, 10.0 * n
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks, modules):
+    """400 ms at 1 kHz, k = 1e4 N/m, plane normal unknown to the law: Δf → 0 and x → x_e of
+    (44): (1 − n nᵀ) x_d + n nᵀ (f_d / k + x0)."""
+    task, fn = tasks[name], modules[name]["parallel_inverse_dynamics"]
+    q0 = CASES[name][0]
+    plane, x_d, f_d = _scene(task, q0, 1e4)
+    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+             "dt": np.array([1e-3]), **_gains(ID_GAINS)}
+    if task.robot.nv > 3:
+        fixed["k_N"] = np.array([K_N])
+
+    def law(q, v, f_meas, z):
+        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+        return out["tau"], out["z_next"]
+
+    xs, fs = simulate(task, plane, law, q0, np.zeros(3), 400)
+    n = plane.n
+    x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+    force_error = np.linalg.norm(f_d + fs[-1])
+    position_error = np.linalg.norm(xs[-1] - x_e)
+    record_error(name, "ID loop |df| N", force_error, 1)
+    record_error(name, "ID loop |x - x_e| m", position_error, 1)
+    assert np.linalg.norm(f_d + fs[100]) > 0.5  # the force was not there from the start
+    assert force_error < 0.01 and position_error < 1e-5
+
+
+def test_the_printed_42_with_delta_desired_minus_actual_diverges(tasks, modules):
+    """Passivity law on the UR5, k = 1e4: as derived (generated), Δf → 0 and x → (44) in
+    600 ms (after a 27 N overshoot: x_d is 5 mm behind the plane). The printed
+    r = ẋ_d − λ₁Δx − λ₂∫Δf read with Δx = x_d − x (numpy, same gains) drives the position
+    error away (about e^{λ₁ t}, torque clipped to the effort limits): 28 times the initial
+    1 cm within 100 ms, off the plane."""
+    task, fn = tasks["ur5_parallel"], modules["ur5_parallel"]["parallel_passivity"]
+    model, frame = task.robot.model, task.robot.frame_id
+    q0 = CASES["ur5_parallel"][0]
+    plane, x_d, f_d = _scene(task, q0, 1e4)
+    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+             "dt": np.array([1e-3]), **_gains(PB_GAINS)}
+    limit = np.array(effort_limits(task))
+
+    def generated(q, v, f_meas, z):
+        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+        return out["tau"], out["z_next"]
+
+    def printed(q, v, f_meas, z):
+        ref = reference(model, frame, q, v)
+        u = numpy_passivity(ref, v, {**fixed, "f_meas": f_meas, "z": z}, sign=-1.0)
+        return np.clip(ref.J.T @ u, -limit, limit), z + 1e-3 * (f_d + f_meas)
+
+    xs, fs = simulate(task, plane, generated, q0, np.zeros(3), 600)
+    n = plane.n
+    x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+    record_error("ur5_parallel", "PB loop |df| N", np.linalg.norm(f_d + fs[-1]), 1)
+    record_error("ur5_parallel", "PB loop |x - x_e| m", np.linalg.norm(xs[-1] - x_e), 1)
+    assert np.linalg.norm(f_d + fs[-1]) < 0.01 and np.linalg.norm(xs[-1] - x_e) < 1e-6
+    xs_p, fs_p = simulate(task, plane, printed, q0, np.zeros(3), 100)
+    start = np.linalg.norm(xs_p[0] - x_e)
+    assert not fs_p[-1].any()  # it has left the plane
+    record_error("ur5_parallel", "printed (42) growth", np.linalg.norm(xs_p[-1] - x_e) / start, 1)
+    assert np.linalg.norm(xs_p[-1] - x_e) > 20 * start
