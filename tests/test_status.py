@@ -323,6 +323,19 @@ def _zero_configuration(values: dict) -> dict:
     return {**values, "q": np.zeros_like(values["q"])}
 
 
+@cache
+def _task_space_singular() -> dict[int, np.ndarray]:
+    from test_task_space import singular_configurations
+
+    return singular_configurations()
+
+
+def _singular_task_space(values: dict) -> dict:
+    """q where the 3 x n task Jacobian J_A of paper 002 loses rank (the UR5 with its wrist
+    locked at its elbow singularity, the Panda stretched; tests/test_task_space.py)."""
+    return {**values, "q": _task_space_singular()[np.asarray(values["q"]).size].copy()}
+
+
 # Function kind -> an input change that makes a factorised matrix singular. N with a zero
 # column makes N^T Lambda N (and N^T A N, the Gram matrices of N) singular; a repeated column of
 # S1 makes the Gram matrix of [S1 T2] singular; q = 0 stretches the UR5 (elbow and wrist
@@ -342,6 +355,12 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
+    "task_space_dynamics": _singular_task_space,  # paper 002: J_A M^-1 J_A^T singular
+    "task_space_regressor": _singular_task_space,  # J_A^T J_A singular
+    "gravity_regressor": _singular_task_space,
+    "parallel_inverse_dynamics": _singular_task_space,
+    "parallel_passivity": _singular_task_space,
+    "parallel_passivity_adaptive": _singular_task_space,
 }
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
@@ -537,6 +556,10 @@ NO_OVERFLOW = {
     ("ur5_spring_plate", "environment"), ("panda_rigid_plane", "environment"),
     ("ur5_crank", "environment_coordinates"), ("ur5_spring_plate", "environment_coordinates"),
     ("panda_rigid_plane", "environment_coordinates"),
+    # paper 002: the gravity regressor has only q, through sin and cos; (28) for m = n is
+    # linear in q_dot (C r with r independent of q_dot; the Panda's mu_N is quadratic in it)
+    ("ur5_parallel", "gravity_regressor"), ("panda_parallel", "gravity_regressor"),
+    ("ur5_parallel", "parallel_passivity"),
 }
 
 

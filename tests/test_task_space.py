@@ -93,14 +93,18 @@ def reference(model: pin.Model, frame: int, q: np.ndarray, q_dot: np.ndarray) ->
 def test_task_space_dynamics_match_pinocchio(name, tasks, modules):
     """x, ẋ, J_A, J̇_A q̇ (frame classical acceleration), B = (J_A M⁻¹ J_Aᵀ)⁻¹,
     C = J̄ᵀ C_q J̄ − B J̇_A J̄ (= J_A⁻ᵀ (C_q − M J_A⁻¹ J̇_A) J_A⁻¹ for m = n), g = J̄ᵀ g_q and μ_N
-    against Pinocchio; B symmetric positive definite (5)."""
+    against Pinocchio (and the joint-space ``dynamics``' M and J); B symmetric positive
+    definite (5)."""
     task, fn = tasks[name], modules[name]["task_space_dynamics"]
+    dynamics = modules[name]["dynamics"]
     model, frame = task.robot.model, task.robot.frame_id
     worst = 0.0
     for q, q_dot in random_states(name, 1):
         out = fn(q=q, q_dot=q_dot)
         ref = reference(model, frame, q, q_dot)
-        errors = [rel_err(out["x"], ref.x), rel_err(out["x_dot"], ref.J @ q_dot),
+        joint = dynamics(q=q, q_dot=q_dot)
+        errors = [rel_err(joint["M"], ref.M), rel_err(joint["J"][:3], ref.J),
+                  rel_err(out["x"], ref.x), rel_err(out["x_dot"], ref.J @ q_dot),
                   rel_err(out["J_A"], ref.J), rel_err(out["Jdot_qdot"], ref.J_dot_q_dot),
                   rel_err(out["B"], ref.B), rel_err(out["C"], ref.C), rel_err(out["g"], ref.g)]
         if model.nv == 3:
@@ -257,6 +261,40 @@ def singular_configuration(model: pin.Model, frame: int) -> np.ndarray:
     return np.array([UR5_REF[0], UR5_REF[1], (lo + hi) / 2])
 
 
+def stretched_configuration(model: pin.Model, frame: int) -> np.ndarray:
+    """A Panda configuration where J_A loses rank: planar (q1 = q3 = q5 = q7 = 0) at the largest
+    distance from the shoulder (joint 2's origin, on joint 1's axis), by Newton on (q4, q6).
+    There d = x − p_2 is orthogonal to every column of J_A (joints 2, 4, 6 by stationarity,
+    joint 2 since it turns about p_2, the others move the point out of the arm's plane)."""
+    data = model.createData()
+
+    def gradient(q: np.ndarray) -> np.ndarray:
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        d = data.oMf[frame].translation - data.oMi[2].translation
+        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)[:3]
+        return (J.T @ d)[[3, 5]]
+
+    q = np.zeros(model.nq)
+    q[3] = -0.5
+    h = 1e-6
+    for _ in range(8):
+        H = np.column_stack([(gradient(q + h * e) - gradient(q - h * e)) / (2 * h)
+                             for e in (np.eye(7)[3], np.eye(7)[5])])
+        q[[3, 5]] -= np.linalg.solve(H, gradient(q))
+    return q
+
+
+def singular_configurations() -> dict[int, np.ndarray]:
+    """nq -> a configuration where J_A of the task's frame loses rank (both tasks)."""
+    out = {}
+    for name, finder in (("ur5_parallel", singular_configuration),
+                         ("panda_parallel", stretched_configuration)):
+        robot = load_task(ROOT / "tasks" / f"{name}.toml").robot
+        out[robot.nq] = finder(robot.model, robot.frame_id)
+    return out
+
+
 def test_a_singular_J_A_is_refused_with_its_pivot(tasks, modules):
     """At det J_A = 0 (UR5, elbow): SINGULAR from task_space_dynamics, task_space_regressor and
     gravity_regressor; 0.05 rad away the pivot ratio is back above the near-singular
@@ -271,4 +309,19 @@ def test_a_singular_J_A_is_refused_with_its_pivot(tasks, modules):
         with pytest.raises(StatusError, match="SINGULAR"):
             mod[fn](**inputs)
     away = mod["task_space_dynamics"](q=q + np.array([0, 0, 0.05]), q_dot=zero)
+    assert away["pivot_ratio"].item() > 1e-6
+
+
+def test_a_stretched_panda_is_refused_with_its_pivot(tasks, modules):
+    """The Panda at its largest reach (planar): J_A has rank 2, SINGULAR; 0.1 rad away on
+    the elbow it is regular again."""
+    task, fn = tasks["panda_parallel"], modules["panda_parallel"]["task_space_dynamics"]
+    q = stretched_configuration(task.robot.model, task.robot.frame_id)
+    model, data = task.robot.model, task.robot.model.createData()
+    pin.computeJointJacobians(model, data, q)
+    J = pin.getFrameJacobian(model, data, task.robot.frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+    assert np.linalg.svd(J, compute_uv=False)[-1] < 1e-12
+    with pytest.raises(StatusError, match="SINGULAR"):
+        fn(q=q, q_dot=np.zeros(7))
+    away = fn(q=q + 0.1 * np.eye(7)[3], q_dot=np.zeros(7))
     assert away["pivot_ratio"].item() > 1e-6

@@ -71,6 +71,7 @@ DT_MAX = 0.01
 checked: the contract has no upper-bound check yet)."""
 
 WORLD = "world"
+PARAMETER_FRAME = "parameters in each body's joint frame"
 
 PORT_X_D = Port("m", "x_d", "Δx = x_d − x, (20), 002", "desired position", frame=WORLD)
 PORT_X_D_DOT = Port("m/s", "ẋ_d", "(20), (42), 002", "desired velocity", frame=WORLD)
@@ -144,7 +145,8 @@ def _common(sig: Signature, task: Task, state_size: int) -> _Common:
     f_meas = sig.input("f_meas", TASK_SIZE, PORT_F_MEAS)
     z_port = PORT_Z if state_size == TASK_SIZE else Port(
         "N s; then per parameter of pi", "(∫Δf, π̂)", "(21), (41), 002", "state: integral of "
-        "the force error (3), then the parameter estimate pi_hat (10 per body)")
+        "the force error (3), then the parameter estimate pi_hat (10 per body)",
+        frame=WORLD + ", then " + PARAMETER_FRAME)
     z = sig.input("z", state_size, z_port)
     dt = sig.input("dt", 1, PORT_DT)
     sym = SymbolicRobot(robot, q)
@@ -224,7 +226,7 @@ def _passivity_outputs(sig: Signature, c: _Common, u: cs.SX, ref: _Reference,
     sig.output("delta_f", c.delta_f, PORT_DELTA_F)
     sig.output("z_next", z_next, PORT_Z_NEXT if z_next.numel() == TASK_SIZE else Port(
         "N s; then per parameter of pi", "(∫Δf, π̂)", "z_next = z + Δt ż, (41), 002",
-        "the state at the next sample"))
+        "the state at the next sample", frame=WORLD + ", then " + PARAMETER_FRAME))
     sig.output("pivot_ratio", pivot, PORT_PIVOT)
 
 
@@ -251,9 +253,10 @@ def build_parallel_passivity_adaptive(task: Task) -> Derived:
     sig = Signature("parallel_passivity_adaptive")
     c = _common(sig, task, TASK_SIZE + p)
     ref = _passivity_reference(sig, c)
-    Gamma = sig.input("Gamma", p, p, Port("per parameter pair (pi_i pi_j units)^-1 N m", "Γ",
-                                          "(41), 002", "adaptation metric, symmetric positive "
-                                          "definite (p x p)", checks=("spd",)))
+    Gamma = sig.input("Gamma", p, p, Port("entry (i, j): s / (unit of pi_i unit of pi_j) "
+                                          "times N m/s", "Γ", "(41), 002", "adaptation "
+                                          "metric, symmetric positive definite (p x p)",
+                                          frame=PARAMETER_FRAME, checks=("spd",)))
     Y, pivot = task_space_regressor(c.sym, c.q_dot, ref.r, ref.r_dot)
     pi_hat = c.z[TASK_SIZE:]
     u = cs.mtimes(Y, pi_hat) - ref.k_D * ref.e + c.f
@@ -263,7 +266,8 @@ def build_parallel_passivity_adaptive(task: Task) -> Derived:
     _passivity_outputs(sig, c, u, ref, c.z + c.dt * z_dot, min_ratio(c.ts.pivot_ratio, pivot))
     sig.output("pi_hat_dot", pi_hat_dot, Port("per parameter of pi, per s", "π̂̇",
                                               "π̂̇ = −Γ⁻¹ Yᵀ e, (41), 002",
-                                              "adaptation rate of the parameter estimate"))
+                                              "adaptation rate of the parameter estimate",
+                                              frame=PARAMETER_FRAME))
     return sig.function()
 
 

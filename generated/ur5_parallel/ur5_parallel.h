@@ -690,7 +690,7 @@ size_t ur5_parallel_parallel_passivity_sizeof(int which);
  *   f_meas[3] measured contact force exerted BY the environment ON the robot at the task point (wrist sensor sign); the paper's f is its opposite
  *       unit N; frame: world; symbol -f; f = -f_meas, (14), 002
  *   z[33] state: integral of the force error (3), then the parameter estimate pi_hat (10 per body)
- *       unit N s; then per parameter of pi; symbol (int Deltaf, pi_hat); (21), (41), 002
+ *       unit N s; then per parameter of pi; frame: world, then parameters in each body's joint frame; symbol (int Deltaf, pi_hat); (21), (41), 002
  *   dt[1] sample time (> 0; meant for <= 0.01 s)
  *       unit s; symbol Deltat; z_next = z + Deltat z_dot
  *       checked: positive
@@ -704,7 +704,7 @@ size_t ur5_parallel_parallel_passivity_sizeof(int which);
  *       unit m/(N s); symbol lambda_2; k_f(s) = lambda_2, (42), 002
  *       checked: positive
  *   Gamma[30x30, column-major] adaptation metric, symmetric positive definite (p x p)
- *       unit per parameter pair (pi_i pi_j units)^-1 N m; symbol Gamma; (41), 002
+ *       unit entry (i, j): s / (unit of pi_i unit of pi_j) times N m/s; frame: parameters in each body's joint frame; symbol Gamma; (41), 002
  *       checked: spd
  * Outputs:
  *   tau[3] joint torque command
@@ -729,12 +729,12 @@ size_t ur5_parallel_parallel_passivity_sizeof(int which);
  *   delta_f[3] force error
  *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f = f_d + f_meas
  *   z_next[33] the state at the next sample
- *       unit N s; then per parameter of pi; symbol (int Deltaf, pi_hat); z_next = z + Deltat z_dot, (41), 002
+ *       unit N s; then per parameter of pi; frame: world, then parameters in each body's joint frame; symbol (int Deltaf, pi_hat); z_next = z + Deltat z_dot, (41), 002
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J_A M^-1 J_A^T; J_A^T J_A for the regressors); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots
  *       checked: pivot
  *   pi_hat_dot[30] adaptation rate of the parameter estimate
- *       unit per parameter of pi, per s; symbol pi_hat_dot; pi_hat_dot = -Gamma^-1 Y^T e, (41), 002
+ *       unit per parameter of pi, per s; frame: parameters in each body's joint frame; symbol pi_hat_dot; pi_hat_dot = -Gamma^-1 Y^T e, (41), 002
  */
 #define UR5_PARALLEL_PARALLEL_PASSIVITY_ADAPTIVE_IN_Q_LEN 3
 #define UR5_PARALLEL_PARALLEL_PASSIVITY_ADAPTIVE_IN_Q_DOT_LEN 3
