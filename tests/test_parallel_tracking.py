@@ -405,3 +405,39 @@ def test_the_printed_42_with_delta_desired_minus_actual_diverges(tasks, modules)
     assert not fs_p[-1].any()  # it has left the plane
     record_error("ur5_parallel", "printed (42) growth", np.linalg.norm(xs_p[-1] - x_e) / start, 1)
     assert np.linalg.norm(xs_p[-1] - x_e) > 20 * start
+
+
+def test_the_margin_of_the_inverse_dynamics_law_separates_stable_from_unstable(tasks, modules):
+    """margin = k_D k_F − m_d k_I: > 0 makes (27) Hurwitz for every k (roots checked on
+    k = 1 ... 1e8), < 0 makes it unstable for k > k_D k_P / (m_d k_I − k_D k_F). On the UR5
+    at k = 1e4 N/m (m_d = 1, k_P = 400, k_D = 40, k_F = 0.5), k_I = 10 (margin +10) regulates the
+    force within 800 ms; k_I = 30 (margin −10, unstable above k = 1600) oscillates with a
+    growing amplitude (5.3/s) until it bounces off the plane."""
+    task, fn = tasks["ur5_parallel"], modules["ur5_parallel"]["parallel_inverse_dynamics"]
+    q0 = CASES["ur5_parallel"][0]
+    plane, x_d, f_d = _scene(task, q0, 1e4)
+    gains = {"m_d": 1.0, "k_P": 400.0, "k_D": 40.0, "k_F": 0.5}
+    tails = {}
+    for k_I in (10.0, 30.0):
+        margin = gains["k_D"] * gains["k_F"] - gains["m_d"] * k_I
+        stiffness = np.logspace(0, 8, 33)
+        unstable = [k for k in stiffness if np.roots(
+            [gains["m_d"], gains["k_D"], gains["k_P"] + gains["k_F"] * k, k_I * k]).real.max() > 0]
+        if margin > 0:
+            assert not unstable
+        else:
+            threshold = gains["k_D"] * gains["k_P"] / -margin
+            assert unstable and min(unstable) > threshold
+            assert all(k in unstable for k in stiffness if k > 1.01 * threshold)
+        fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+                 "dt": np.array([1e-3]), **_gains({**gains, "k_I": k_I})}
+
+        def law(q, v, f_meas, z, fixed=fixed, margin=margin):
+            out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+            assert out["margin"].item() == pytest.approx(margin, rel=1e-15)
+            return out["tau"], out["z_next"]
+
+        _, fs = simulate(task, plane, law, q0, np.zeros(3), 800)
+        tails[k_I] = np.linalg.norm(f_d + fs[700:], axis=1).max()
+    record_error("ur5_parallel", "margin +10: |df| N", tails[10.0], 1)
+    assert tails[10.0] < 0.05 and tails[30.0] > 10.0
