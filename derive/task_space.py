@@ -69,8 +69,8 @@ GRAVITY_PARAMETERS_PER_BODY = 4
 @dataclass(frozen=True)
 class TaskSpaceModel:
     """The terms of (1) at (q, q̇): x, ẋ (3), J_A (3 x n), J̇_A q̇ (3), J̇_A (3 x n), B, C, Ḃ
-    (3 x 3), g (3), J̄ (n x 3), μ_N (3; zero for m = n), C_q (n x n), and the pivot ratio of the
-    factorisations of M and Λ⁻¹ = J_A M⁻¹ J_Aᵀ."""
+    (3 x 3), g (3), J̄ (n x 3), μ_N (3; zero for m = n), the joint gravity torque g_q (n), and
+    the pivot ratio of the factorisations of M and Λ⁻¹ = J_A M⁻¹ J_Aᵀ."""
 
     x: cs.SX
     x_dot: cs.SX
@@ -83,6 +83,7 @@ class TaskSpaceModel:
     g: cs.SX
     J_bar: cs.SX
     mu_N: cs.SX
+    g_q: cs.SX
     pivot_ratio: cs.SX
 
     @property
@@ -129,7 +130,7 @@ def task_space_model(sym: SymbolicRobot, q_dot: cs.SX) -> TaskSpaceModel:
     oMf = sym.frame_placement()
     return TaskSpaceModel(oMf.p, cs.mtimes(J, q_dot), J,
                           sym.frame_jdot_qd(q_dot, v=v)[:TASK_SIZE], J_dot, B, C, B_dot,
-                          cs.mtimes(J_bar.T, g_q), J_bar, mu_N,
+                          cs.mtimes(J_bar.T, g_q), J_bar, mu_N, g_q,
                           min_ratio(M_chol.pivot_ratio, Lambda_inv_chol.pivot_ratio))
 
 

@@ -65,8 +65,8 @@ def _gains(values: dict[str, float]) -> dict[str, np.ndarray]:
 
 
 def null_space_damping(ref, q_dot: np.ndarray) -> np.ndarray:
-    """−(1 − J_Aᵀ J̄ᵀ) k_N q̇ (zero for m = n, where J_Aᵀ J̄ᵀ = 1)."""
-    tau_0 = -K_N * q_dot
+    """(1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) (zero for m = n, where J_Aᵀ J̄ᵀ = 1)."""
+    tau_0 = ref.g_q - K_N * q_dot
     return tau_0 - ref.J.T @ (ref.J_bar.T @ tau_0)
 
 
@@ -291,11 +291,13 @@ class Plane:
 
 
 def simulate(task, plane: Plane, law: Callable, q0: np.ndarray, z0: np.ndarray,
-             steps: int, dt: float = 1e-3, substeps: int = 4):
-    """Zero-order-hold control at 1/dt, RK4 of Pinocchio's forward dynamics with the plane's
-    force at the task point. ``law(q, q_dot, f_meas, z) -> (tau, z_next)``. Returns the
-    positions and measured forces at the samples."""
-    model, frame = task.robot.model, task.robot.frame_id
+             steps: int, dt: float = 1e-3, substeps: int = 4, model: pin.Model | None = None):
+    """Zero-order-hold control at 1/dt, RK4 of Pinocchio's forward dynamics (of ``model``,
+    default the task's) with the plane's force at the task point.
+    ``law(q, q_dot, f_meas, z) -> (tau, z_next)``. Returns the positions and measured forces
+    at the samples."""
+    model = model if model is not None else task.robot.model
+    frame = task.robot.frame_id
     data = model.createData()
 
     def position_and_jacobian(q):
@@ -371,40 +373,55 @@ def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks,
     assert force_error < 0.01 and position_error < 1e-5
 
 
-def test_the_printed_42_with_delta_desired_minus_actual_diverges(tasks, modules):
-    """Passivity law on the UR5, k = 1e4: as derived (generated), Δf → 0 and x → (44) in
-    600 ms (after a 27 N overshoot: x_d is 5 mm behind the plane). The printed
-    r = ẋ_d − λ₁Δx − λ₂∫Δf read with Δx = x_d − x (numpy, same gains) drives the position
-    error away (about e^{λ₁ t}, torque clipped to the effort limits): 28 times the initial
+@pytest.mark.parametrize("name", list(CASES))
+def test_passivity_law_regulates_the_force_and_settles_at_44(name, tasks, modules):
+    """(28) with (42)–(43) as derived, k = 1e4 N/m: Δf → 0 and x → (44) within 800 ms (after
+    a 27 N overshoot: x_d is 5 mm behind the plane)."""
+    task, fn = tasks[name], modules[name]["parallel_passivity"]
+    q0 = CASES[name][0]
+    plane, x_d, f_d = _scene(task, q0, 1e4)
+    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+             "dt": np.array([1e-3]), **_gains(PB_GAINS)}
+    if task.robot.nv > 3:
+        fixed["k_N"] = np.array([K_N])
+
+    def law(q, v, f_meas, z):
+        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+        return out["tau"], out["z_next"]
+
+    xs, fs = simulate(task, plane, law, q0, np.zeros(3), 800)
+    n = plane.n
+    x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+    record_error(name, "PB loop |df| N", np.linalg.norm(f_d + fs[-1]), 1)
+    record_error(name, "PB loop |x - x_e| m", np.linalg.norm(xs[-1] - x_e), 1)
+    assert np.linalg.norm(f_d + fs[-1]) < 0.01 and np.linalg.norm(xs[-1] - x_e) < 1e-6
+
+
+def test_the_printed_42_with_delta_desired_minus_actual_diverges(tasks):
+    """The printed r = ẋ_d − λ₁Δx − λ₂∫Δf, ṙ = ẍ_d − λ₁Δẋ − λ₂Δf read with Δ = desired − actual
+    (numpy, the gains with which the derived law converges above) drives the UR5's position
+    error away (about e^{λ₁ t}, torque clipped to the effort limits): 27 times the initial
     1 cm within 100 ms, off the plane."""
-    task, fn = tasks["ur5_parallel"], modules["ur5_parallel"]["parallel_passivity"]
+    task = tasks["ur5_parallel"]
     model, frame = task.robot.model, task.robot.frame_id
     q0 = CASES["ur5_parallel"][0]
     plane, x_d, f_d = _scene(task, q0, 1e4)
     fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
-             "dt": np.array([1e-3]), **_gains(PB_GAINS)}
+             **_gains(PB_GAINS)}
     limit = np.array(effort_limits(task))
-
-    def generated(q, v, f_meas, z):
-        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
-        return out["tau"], out["z_next"]
 
     def printed(q, v, f_meas, z):
         ref = reference(model, frame, q, v)
         u = numpy_passivity(ref, v, {**fixed, "f_meas": f_meas, "z": z}, sign=-1.0)
         return np.clip(ref.J.T @ u, -limit, limit), z + 1e-3 * (f_d + f_meas)
 
-    xs, fs = simulate(task, plane, generated, q0, np.zeros(3), 600)
     n = plane.n
     x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
-    record_error("ur5_parallel", "PB loop |df| N", np.linalg.norm(f_d + fs[-1]), 1)
-    record_error("ur5_parallel", "PB loop |x - x_e| m", np.linalg.norm(xs[-1] - x_e), 1)
-    assert np.linalg.norm(f_d + fs[-1]) < 0.01 and np.linalg.norm(xs[-1] - x_e) < 1e-6
-    xs_p, fs_p = simulate(task, plane, printed, q0, np.zeros(3), 100)
-    start = np.linalg.norm(xs_p[0] - x_e)
-    assert not fs_p[-1].any()  # it has left the plane
-    record_error("ur5_parallel", "printed (42) growth", np.linalg.norm(xs_p[-1] - x_e) / start, 1)
-    assert np.linalg.norm(xs_p[-1] - x_e) > 20 * start
+    xs, fs = simulate(task, plane, printed, q0, np.zeros(3), 100)
+    start = np.linalg.norm(xs[0] - x_e)
+    assert not fs[-1].any()  # it has left the plane
+    record_error("ur5_parallel", "printed (42) growth", np.linalg.norm(xs[-1] - x_e) / start, 1)
+    assert np.linalg.norm(xs[-1] - x_e) > 20 * start
 
 
 def test_the_margin_of_the_inverse_dynamics_law_separates_stable_from_unstable(tasks, modules):
@@ -441,3 +458,63 @@ def test_the_margin_of_the_inverse_dynamics_law_separates_stable_from_unstable(t
         tails[k_I] = np.linalg.norm(f_d + fs[700:], axis=1).max()
     record_error("ur5_parallel", "margin +10: |df| N", tails[10.0], 1)
     assert tails[10.0] < 0.05 and tails[30.0] > 10.0
+
+
+def test_adaptive_law_decreases_V_with_an_unknown_payload(tasks, modules):
+    """Plant: the UR5 with 0.5 kg at tool0 that π̂(0) (the nominal model) does not know; on the
+    plane (k = 1e4 N/m), Γ = 1: V = eᵀ B e / 2 + π̃ᵀ Γ π̃ / 2 (B of the plant, π̃ = π̂ − π) does
+    not increase at any of 600 samples (V̇ = −k_D |e|², the measured force cancelled) and
+    falls to under half its start value."""
+    task, fn = tasks["ur5_parallel"], modules["ur5_parallel"]["parallel_passivity_adaptive"]
+    model, frame = task.robot.model, task.robot.frame_id
+    plant = model.copy()
+    tool = model.frames[frame]
+    payload = pin.Inertia(0.5, np.array([0.0, 0.0, 0.05]), 1e-3 * np.eye(3))
+    plant.inertias[tool.parentJoint] = (plant.inertias[tool.parentJoint]
+                                        + tool.placement.act(payload))
+    pi_plant = parameters(plant)
+    q0 = CASES["ur5_parallel"][0]
+    plane, x_d, f_d = _scene(task, q0, 1e4)
+    Gamma = np.eye(30)
+    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+             "dt": np.array([1e-3]), **_gains(PB_GAINS), "Gamma": Gamma}
+    V = []
+
+    def law(q, v, f_meas, z):
+        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+        e, pi_tilde = out["e"], z[3:] - pi_plant
+        V.append(0.5 * e @ reference(plant, frame, q, v).B @ e
+                 + 0.5 * pi_tilde @ Gamma @ pi_tilde)
+        return out["tau"], out["z_next"]
+
+    simulate(task, plane, law, q0, np.concatenate([np.zeros(3), parameters(model)]), 600,
+             model=plant)
+    record_error("ur5_parallel", "adaptive: max dV / V0", np.diff(V).max() / V[0], 1)
+    assert np.diff(V).max() <= 0 and V[-1] < 0.5 * V[0]
+
+
+def test_the_null_space_gravity_torque_keeps_the_pandas_self_motion_at_rest(tasks, modules):
+    """Inverse-dynamics law on the Panda pressing the plane: with τ_N = (1 − J_Aᵀ J̄ᵀ)(g_q −
+    k_N q̇) the joints come to rest (|q̇| < 0.01 rad/s after 400 ms); without its gravity part
+    (the same τ minus (1 − J_Aᵀ J̄ᵀ) g_q) the self-motion sags under gravity (|q̇| > 1 rad/s),
+    while the task-space loop is the same in both."""
+    task, fn = tasks["panda_parallel"], modules["panda_parallel"]["parallel_inverse_dynamics"]
+    model, frame = task.robot.model, task.robot.frame_id
+    q0 = CASES["panda_parallel"][0]
+    plane, x_d, f_d = _scene(task, q0, 1e4)
+    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+             "dt": np.array([1e-3]), "k_N": np.array([K_N]), **_gains(ID_GAINS)}
+    speeds: dict[bool, list[float]] = {True: [], False: []}
+    for with_gravity in (True, False):
+        def law(q, v, f_meas, z, with_gravity=with_gravity):
+            out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+            speeds[with_gravity].append(float(np.linalg.norm(v)))
+            if with_gravity:
+                return out["tau"], out["z_next"]
+            ref = reference(model, frame, q, v)
+            g_N = ref.g_q - ref.J.T @ (ref.J_bar.T @ ref.g_q)
+            return out["tau_unsaturated"] - g_N, out["z_next"]
+
+        simulate(task, plane, law, q0, np.zeros(3), 400)
+    record_error("panda_parallel", "self-motion |q_dot| rad/s", speeds[True][-1], 1)
+    assert speeds[True][-1] < 0.01 and speeds[False][-1] > 1.0

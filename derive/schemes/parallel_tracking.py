@@ -31,9 +31,12 @@ Laws (τ = J_Aᵀ u (4), then effort saturation and τ_safe: robot.torque_comman
   V = eᵀ B e / 2 + π̃ᵀ Γ π̃ / 2, V̇ = −k_D |e|². z = (∫Δf, π̂), z_next = z + Δt ż.
 
 For a redundant arm (m < n) μ_N (the self-motion's velocity terms) makes (18) and (32) exact,
-and the torque adds the null-space damping τ_N = −(1 − J_Aᵀ J̄ᵀ) k_N q̇, which leaves ẍ
-unchanged: every task-space claim above holds as for m = n, while the self-motion (n − 3
-coordinates) is only damped, not controlled (no claim on its posture).
+and the torque adds τ_N = (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇): the null-space part of the joint
+gravity torque and a null-space damping. τ_N leaves ẍ unchanged (J_A M⁻¹ (1 − J_Aᵀ J̄ᵀ) = 0), so
+every task-space claim above holds as for m = n; the self-motion (n − 3 coordinates) is damped,
+not controlled (no claim on its posture). Without the gravity part the task-space g = J̄ᵀ g_q
+leaves (1 − J_Aᵀ J̄ᵀ) g_q acting on the self-motion: the Panda's elbow then sags at 2.5 rad/s
+within 0.4 s under k_N = 2 N m s/rad on the plane scenario of tests/test_parallel_tracking.py.
 
 Δt is checked positive; the laws are derived in continuous time and are meant for
 Δt ≤ DT_MAX (the scenarios run at 1 kHz).
@@ -88,12 +91,13 @@ PORT_Z_NEXT = Port("N s", "∫Δf", "z_next = z + Δt Δf", "the state at the ne
 PORT_DT = Port("s", "Δt", "z_next = z + Δt ż", "sample time (> 0; meant for <= 0.01 s)",
                checks=("positive",))
 PORT_U = Port("N", "u", "τ = J_Aᵀ u, (4), 002", "task-space driving force", frame=WORLD)
-PORT_TAU = Port("N m|N", "τ", "τ = J_Aᵀ u (4), + null-space damping for m < n",
+PORT_TAU = Port("N m|N", "τ", "τ = J_Aᵀ u (4), + (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) for m < n",
                 "joint torque command")
 PORT_DELTA_X = Port("m", "Δx", "Δx = x_d − x", "position error", frame=WORLD)
 PORT_DELTA_F = Port("N", "Δf", "Δf = f_d − f = f_d + f_meas", "force error", frame=WORLD)
-PORT_K_N = Port("N m s/rad|N s/m", "k_N", "τ_N = −(1 − J_Aᵀ J̄ᵀ) k_N q̇", "null-space joint "
-                "damping of the self-motion (> 0; redundant arm only)", checks=("positive",))
+PORT_K_N = Port("N m s/rad|N s/m", "k_N", "τ_N = (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇)", "null-space "
+                "joint damping of the self-motion (> 0; redundant arm only)",
+                checks=("positive",))
 
 
 def _scalar_gain(symbol: str, unit: str, equation: str, what: str) -> Port:
@@ -155,11 +159,11 @@ def _common(sig: Signature, task: Task, state_size: int) -> _Common:
 
 
 def _torque(sig: Signature, task: Task, c: _Common, u: cs.SX) -> None:
-    """τ = J_Aᵀ u, plus −(1 − J_Aᵀ J̄ᵀ) k_N q̇ for a redundant arm (input ``k_N``)."""
+    """τ = J_Aᵀ u, plus (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) for a redundant arm (input ``k_N``)."""
     tau = cs.mtimes(c.ts.J_A.T, u)
     if c.ts.redundant:
         k_N = sig.input("k_N", 1, PORT_K_N)
-        tau = tau + c.ts.null_space_torque(-k_N * c.q_dot)
+        tau = tau + c.ts.null_space_torque(c.ts.g_q - k_N * c.q_dot)
     torque_command(sig, task, c.q, c.q_dot, tau, PORT_TAU)
 
 

@@ -373,11 +373,11 @@ size_t panda_parallel_gravity_regressor_sizeof(int which);
  *       unit 1/s; symbol k_I; (21), 002
  *       checked: positive
  *   k_N[1] null-space joint damping of the self-motion (> 0; redundant arm only)
- *       unit N m s/rad|N s/m; symbol k_N; tau_N = -(1 - J_A^T J_bar^T) k_N q_dot
+ *       unit N m s/rad|N s/m; symbol k_N; tau_N = (1 - J_A^T J_bar^T)(g_q - k_N q_dot)
  *       checked: positive
  * Outputs:
  *   tau[7] joint torque command
- *       unit N m|N; symbol tau; tau = J_A^T u (4), + null-space damping for m < n
+ *       unit N m|N; symbol tau; tau = J_A^T u (4), + (1 - J_A^T J_bar^T)(g_q - k_N q_dot) for m < n
  *       checked: saturate
  *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
  *   tau_unsaturated[7] the torque command before the effort (and rate) limits
@@ -509,11 +509,11 @@ size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
  *       unit m/(N s); symbol lambda_2; k_f(s) = lambda_2, (42), 002
  *       checked: positive
  *   k_N[1] null-space joint damping of the self-motion (> 0; redundant arm only)
- *       unit N m s/rad|N s/m; symbol k_N; tau_N = -(1 - J_A^T J_bar^T) k_N q_dot
+ *       unit N m s/rad|N s/m; symbol k_N; tau_N = (1 - J_A^T J_bar^T)(g_q - k_N q_dot)
  *       checked: positive
  * Outputs:
  *   tau[7] joint torque command
- *       unit N m|N; symbol tau; tau = J_A^T u (4), + null-space damping for m < n
+ *       unit N m|N; symbol tau; tau = J_A^T u (4), + (1 - J_A^T J_bar^T)(g_q - k_N q_dot) for m < n
  *       checked: saturate
  *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
  *   tau_unsaturated[7] the torque command before the effort (and rate) limits

@@ -443,7 +443,7 @@ size_t ur5_parallel_gravity_regressor_sizeof(int which);
  *       checked: positive
  * Outputs:
  *   tau[3] joint torque command
- *       unit N m|N; symbol tau; tau = J_A^T u (4), + null-space damping for m < n
+ *       unit N m|N; symbol tau; tau = J_A^T u (4), + (1 - J_A^T J_bar^T)(g_q - k_N q_dot) for m < n
  *       checked: saturate
  *       effort limits: 150.0, 150.0, 150.0
  *   tau_unsaturated[3] the torque command before the effort (and rate) limits
@@ -574,7 +574,7 @@ size_t ur5_parallel_parallel_inverse_dynamics_sizeof(int which);
  *       checked: positive
  * Outputs:
  *   tau[3] joint torque command
- *       unit N m|N; symbol tau; tau = J_A^T u (4), + null-space damping for m < n
+ *       unit N m|N; symbol tau; tau = J_A^T u (4), + (1 - J_A^T J_bar^T)(g_q - k_N q_dot) for m < n
  *       checked: saturate
  *       effort limits: 150.0, 150.0, 150.0
  *   tau_unsaturated[3] the torque command before the effort (and rate) limits
@@ -708,7 +708,7 @@ size_t ur5_parallel_parallel_passivity_sizeof(int which);
  *       checked: spd
  * Outputs:
  *   tau[3] joint torque command
- *       unit N m|N; symbol tau; tau = J_A^T u (4), + null-space damping for m < n
+ *       unit N m|N; symbol tau; tau = J_A^T u (4), + (1 - J_A^T J_bar^T)(g_q - k_N q_dot) for m < n
  *       checked: saturate
  *       effort limits: 150.0, 150.0, 150.0
  *   tau_unsaturated[3] the torque command before the effort (and rate) limits
