@@ -17,8 +17,9 @@ Laws (τ = J_Aᵀ u (4), then effort saturation and τ_safe: robot.torque_comman
   m_d s³ + k_D s² + (k_P + k_F k) s + k_I k; Routh–Hurwitz for every stiffness k > 0 (unknown
   to the law) holds iff k_D k_F ≥ m_d k_I (with all gains positive): k_D k_P + k (k_D k_F −
   m_d k_I) > 0 for all k > 0. Output ``margin`` = k_D k_F − m_d k_I (kg/s), > 0 inside the
-  region (its boundary, stable but not asymptotically robust, is excluded); outside it the
-  loop diverges for k > k_D k_P / (m_d k_I − k_D k_F).
+  region (on its boundary (27) is still Hurwitz for every k, but the oscillatory pair tends to
+  the imaginary axis, Re → (k_I / k_F − k_D) / (2 m_d) = 0, as k → ∞: excluded); outside it
+  the loop diverges for every k > k_D k_P / (m_d k_I − k_D k_F).
 - ``parallel_passivity``: (28) with (42)–(43) in the convention above,
   r = ẋ_d + λ₁ Δx + λ₂ z,  ṙ = ẍ_d + λ₁ Δẋ + λ₂ Δf,
   u = B ṙ + C r + μ_N + g − k_D (ẋ − r) + f, so that e = ẋ − r obeys B ė + C e + k_D e = 0 (32)
