@@ -18,7 +18,7 @@ Laws (τ = J_Aᵀ u (4), then effort saturation and τ_safe: robot.torque_comman
   to the law) holds iff k_D k_F ≥ m_d k_I (with all gains positive): k_D k_P + k (k_D k_F −
   m_d k_I) > 0 for all k > 0. Output ``margin`` = k_D k_F − m_d k_I (kg/s), > 0 inside the
   region (on its boundary (27) is still Hurwitz for every k, but the oscillatory pair tends to
-  the imaginary axis, Re → (k_I / k_F − k_D) / (2 m_d) = 0, as k → ∞: excluded); outside it
+  the imaginary axis, Re → (k_I / k_F − k_D / m_d) / 2 = 0, as k → ∞: excluded); outside it
   the loop diverges for every k > k_D k_P / (m_d k_I − k_D k_F).
 - ``parallel_passivity``: (28) with (42)–(43) in the convention above,
   r = ẋ_d + λ₁ Δx + λ₂ z,  ṙ = ẍ_d + λ₁ Δẋ + λ₂ Δf,
