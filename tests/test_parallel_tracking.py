@@ -464,7 +464,8 @@ def test_adaptive_law_decreases_V_with_an_unknown_payload(tasks, modules):
     """Plant: the UR5 with 0.5 kg at tool0 that π̂(0) (the nominal model) does not know; on the
     plane (k = 1e4 N/m), Γ = 1: V = eᵀ B e / 2 + π̃ᵀ Γ π̃ / 2 (B of the plant, π̃ = π̂ − π) does
     not increase at any of 600 samples (V̇ = −k_D |e|², the measured force cancelled) and
-    falls to under half its start value."""
+    falls to under half its start value. The proof is in continuous time: at 1 kHz a fast
+    adaptation Γ = 0.01 (Γ⁻¹ = 100) makes V grow above its start value instead."""
     task, fn = tasks["ur5_parallel"], modules["ur5_parallel"]["parallel_passivity_adaptive"]
     model, frame = task.robot.model, task.robot.frame_id
     plant = model.copy()
@@ -475,22 +476,26 @@ def test_adaptive_law_decreases_V_with_an_unknown_payload(tasks, modules):
     pi_plant = parameters(plant)
     q0 = CASES["ur5_parallel"][0]
     plane, x_d, f_d = _scene(task, q0, 1e4)
-    Gamma = np.eye(30)
-    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
-             "dt": np.array([1e-3]), **_gains(PB_GAINS), "Gamma": Gamma}
-    V = []
+    V: dict[float, list[float]] = {}
+    for gamma in (1.0, 0.01):
+        Gamma = gamma * np.eye(30)
+        fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
+                 "dt": np.array([1e-3]), **_gains(PB_GAINS), "Gamma": Gamma}
+        V[gamma] = []
 
-    def law(q, v, f_meas, z):
-        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
-        e, pi_tilde = out["e"], z[3:] - pi_plant
-        V.append(0.5 * e @ reference(plant, frame, q, v).B @ e
-                 + 0.5 * pi_tilde @ Gamma @ pi_tilde)
-        return out["tau"], out["z_next"]
+        def law(q, v, f_meas, z, fixed=fixed, Gamma=Gamma, values=V[gamma]):
+            out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+            e, pi_tilde = out["e"], z[3:] - pi_plant
+            values.append(0.5 * e @ reference(plant, frame, q, v).B @ e
+                          + 0.5 * pi_tilde @ Gamma @ pi_tilde)
+            return out["tau"], out["z_next"]
 
-    simulate(task, plane, law, q0, np.concatenate([np.zeros(3), parameters(model)]), 600,
-             model=plant)
-    record_error("ur5_parallel", "adaptive: max dV / V0", np.diff(V).max() / V[0], 1)
-    assert np.diff(V).max() <= 0 and V[-1] < 0.5 * V[0]
+        simulate(task, plane, law, q0, np.concatenate([np.zeros(3), parameters(model)]), 600,
+                 model=plant)
+    slow, fast = V[1.0], V[0.01]
+    record_error("ur5_parallel", "adaptive: max dV / V0", np.diff(slow).max() / slow[0], 1)
+    assert np.diff(slow).max() <= 0 and slow[-1] < 0.5 * slow[0]
+    assert fast[-1] > fast[0]
 
 
 def test_the_null_space_gravity_torque_keeps_the_pandas_self_motion_at_rest(tasks, modules):
