@@ -99,21 +99,47 @@ def function(task: str, fn: str) -> GeneratedFunction:
 def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndarray]]:
     """SAMPLES seeded input sets the function accepts (status OK, checked by
     test_valid_inputs_are_accepted): symmetric, spd and identity_plus_spd inputs SPD, positive
-    ones in [0.5, 2], the rest in [-1, 1]."""
+    ones in [0.5, 2], the rest in [-1, 1]; for a function with a ``condition`` output (a
+    precondition on the inputs, e.g. a gain region), each sample is redrawn until the C accepts
+    it."""
     rng = np.random.default_rng(seed)
     samples = []
-    for _ in range(SAMPLES):
+    while len(samples) < SAMPLES:
         values = {}
         for port in fn.inputs:
-            if port.symmetric or port.spd or port.identity_plus_spd:
+            if port.symmetric or port.spd or port.identity_plus_spd or "psd" in port.checks:
                 W = rng.standard_normal(port.shape)
                 values[port.name] = W @ W.T + port.shape[0] * np.eye(port.shape[0])
             elif port.positive:
                 values[port.name] = rng.uniform(0.5, 2.0, port.shape)
+            elif port.bounds is not None:
+                values[port.name] = rng.uniform(*port.bounds, port.shape)
+            elif port.nonnegative:
+                values[port.name] = rng.uniform(0.0, 1.0, port.shape)
             else:
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
+        if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
+            values["q"] = unit_pairs(fn.task, values["q"])
+        if (any("condition" in p["checks"] for p in fn.spec["outputs"])
+                and c_batch(fn.task, fn, [values])[0][0] == CODE["INVALID_INPUT"]):
+            continue
         samples.append(values)
     return samples
+
+
+def _continuous(task: str) -> bool:
+    """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
+    return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
+
+
+def unit_pairs(task: str, q: np.ndarray) -> np.ndarray:
+    """q with each continuous joint's (cos, sin) pair scaled to unit norm."""
+    q = np.array(q, dtype=float)
+    for j in MANIFESTS[task]["robot"]["joints"]:
+        if j["kind"] == "continuous":
+            i = j["idx_q"]
+            q[i : i + 2] /= np.linalg.norm(q[i : i + 2])
+    return q
 
 
 def c_batch(task: str, fn: GeneratedFunction, samples: list[dict[str, np.ndarray]],
@@ -323,17 +349,18 @@ def _zero_configuration(values: dict) -> dict:
     return {**values, "q": np.zeros_like(values["q"])}
 
 
-@cache
-def _task_space_singular() -> dict[int, np.ndarray]:
-    from test_task_space import singular_configurations
+# Paper 002 (translational task, J_A = the 3 linear rows of J): configurations where J_A J_A^T
+# is singular, by nq: the wrist-locked UR5 at its elbow singularity (det J_A = 0 by bisection on
+# q3) and the Panda at a maximum of the tool point's distance from joint 2 (J_A^T (x - c) = 0
+# by Newton), smallest singular value of J_A 1e-16 (tests/test_parallel_regulation.py).
+TRANSLATIONAL_SINGULAR_Q = {
+    3: [0.3, -1.0, -0.23677399645493957],
+    7: [0.0, 0.5, 0.0, -0.46700242365301137, 0.0, 2.957079179955643, 0.0],
+}
 
-    return singular_configurations()
 
-
-def _singular_task_space(values: dict) -> dict:
-    """q where the 3 x n task Jacobian J_A of paper 002 loses rank (the UR5 with its wrist
-    locked at its elbow singularity, the Panda stretched; tests/test_task_space.py)."""
-    return {**values, "q": _task_space_singular()[np.asarray(values["q"]).size].copy()}
+def _translational_singular(values: dict) -> dict:
+    return {**values, "q": np.array(TRANSLATIONAL_SINGULAR_Q[len(values["q"])])}
 
 
 # Function kind -> an input change that makes a factorised matrix singular. N with a zero
@@ -355,12 +382,15 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
-    "task_space_dynamics": _singular_task_space,  # paper 002: J_A M^-1 J_A^T singular
-    "task_space_regressor": _singular_task_space,  # J_A^T J_A singular
-    "gravity_regressor": _singular_task_space,
-    "parallel_inverse_dynamics": _singular_task_space,
-    "parallel_passivity": _singular_task_space,
-    "parallel_passivity_adaptive": _singular_task_space,
+    "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
+    "parallel_pid_adaptive_gravity": _translational_singular,
+    "parallel_output_feedback": _translational_singular,
+    "task_space_dynamics": _translational_singular,  # J_A M^-1 J_A^T singular
+    "task_space_regressor": _translational_singular,  # J_A^T J_A singular
+    "gravity_regressor": _translational_singular,
+    "parallel_inverse_dynamics": _translational_singular,
+    "parallel_passivity": _translational_singular,
+    "parallel_passivity_adaptive": _translational_singular,
 }
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
@@ -481,7 +511,7 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
                 scaled = {**values, port.name: values[port.name] * scale}
                 try:
                     out = fn(**scaled)
-                except StatusError:
+                except (StatusError, InputError):  # e.g. a scaled q off its unit pairs
                     continue
                 if fn.last_status != CODE["SATURATED"]:
                     continue
@@ -556,8 +586,15 @@ NO_OVERFLOW = {
     ("ur5_spring_plate", "environment"), ("panda_rigid_plane", "environment"),
     ("ur5_crank", "environment_coordinates"), ("ur5_spring_plate", "environment_coordinates"),
     ("panda_rigid_plane", "environment_coordinates"),
-    # paper 002: the gravity regressor has only q, through sin and cos; (28) for m = n is
-    # linear in q_dot (C r with r independent of q_dot; the Panda's mu_N is quadratic in it)
+    # paper 002: each law is linear in every input but q, which enters through sin and cos
+    ("ur5_regulation", "parallel_pid"), ("ur5_regulation", "parallel_pid_adaptive_gravity"),
+    ("ur5_regulation", "parallel_output_feedback"),
+    ("ur5_regulation", "parallel_output_feedback_init"),
+    ("panda_regulation", "parallel_pid"), ("panda_regulation", "parallel_pid_adaptive_gravity"),
+    ("panda_regulation", "parallel_output_feedback"),
+    ("panda_regulation", "parallel_output_feedback_init"),
+    # the gravity regressor has only q; (28) for m = n is linear in q_dot (C r with r
+    # independent of q_dot; the Panda's mu_N is quadratic in it)
     ("ur5_parallel", "gravity_regressor"), ("panda_parallel", "gravity_regressor"),
     ("ur5_parallel", "parallel_passivity"),
 }
@@ -571,13 +608,19 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
     fn = function(task, fn_name)
     reached = []
     for port in fn.inputs:
-        if port.symmetric or port.spd or port.identity_plus_spd:
-            continue
+        if port.symmetric or port.spd or port.identity_plus_spd or port.bounds is not None:
+            continue  # a range input scaled by 1e200 is refused by its range check
+        if port.name == "q" and _continuous(task):
+            continue  # (cos, sin) pairs scaled by 1e200 are refused by unit_pairs
         samples = [{**values, port.name: values[port.name] * 1e200}
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
-        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]]).all(), status
+        # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
+        conditioned = [CODE["INVALID_INPUT"]] if any(
+            "condition" in p["checks"] for p in fn.spec["outputs"]) else []
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned).all(), \
+            status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])
@@ -891,11 +934,17 @@ REACHED_BY = {
     "NOT_CONVERGED": "test_probe_not_converged_keeps_the_outputs",
     "NEAR_SINGULAR": "test_near_singular_is_degraded_with_outputs_kept",
     "SATURATED": "test_saturated_torque_is_clipped_with_the_law_kept",
+    "OFF_MODEL": "test_contract_checks::test_degraded_codes_keep_the_outputs",
+    "MARGIN_NOT_REACHED": "test_contract_checks::test_degraded_codes_keep_the_outputs",
 }
 
 
 def test_every_status_of_the_contract_has_its_test():
-    """A status added to the contract without a test here fails."""
+    """A status added to the contract without a test here (or in the module named) fails."""
+    import importlib
+
     assert set(REACHED_BY) == set(CODE)
     for test in REACHED_BY.values():
-        assert callable(globals()[test]), test
+        module, _, name = test.rpartition("::")
+        where = vars(importlib.import_module(module)) if module else globals()
+        assert callable(where[name]), test

@@ -285,16 +285,6 @@ def stretched_configuration(model: pin.Model, frame: int) -> np.ndarray:
     return q
 
 
-def singular_configurations() -> dict[int, np.ndarray]:
-    """nq -> a configuration where J_A of the task's frame loses rank (both tasks)."""
-    out = {}
-    for name, finder in (("ur5_parallel", singular_configuration),
-                         ("panda_parallel", stretched_configuration)):
-        robot = load_task(ROOT / "tasks" / f"{name}.toml").robot
-        out[robot.nq] = finder(robot.model, robot.frame_id)
-    return out
-
-
 def test_a_singular_J_A_is_refused_with_its_pivot(tasks, modules):
     """At det J_A = 0 (UR5, elbow): SINGULAR from task_space_dynamics, task_space_regressor and
     gravity_regressor; 0.05 rad away the pivot ratio is back above the near-singular

@@ -16,9 +16,10 @@ Laws (τ = J_Aᵀ u (4), then effort saturation and τ_safe: robot.torque_comman
   ẍ = a (18) and the error obeys (22). Along n the closed loop (27) is
   m_d s³ + k_D s² + (k_P + k_F k) s + k_I k; Routh–Hurwitz for every stiffness k > 0 (unknown
   to the law) holds iff k_D k_F ≥ m_d k_I (with all gains positive): k_D k_P + k (k_D k_F −
-  m_d k_I) > 0 for all k > 0. Output ``margin`` = k_D k_F − m_d k_I (kg/s), > 0 inside the
-  region (on its boundary (27) is still Hurwitz for every k, but the oscillatory pair tends to
-  the imaginary axis, Re → (k_I / k_F − k_D / m_d) / 2 = 0, as k → ∞: excluded); outside it
+  m_d k_I) > 0 for all k > 0. Output ``gain_margin`` = k_D k_F / (m_d k_I) − 1, checked
+  ``condition`` (≤ 0: STATUS_INVALID_INPUT, τ_safe kept), > 0 inside the region (on its
+  boundary (27) is still Hurwitz for every k, but the oscillatory pair tends to the imaginary
+  axis, Re → (k_I / k_F − k_D / m_d) / 2 = 0, as k → ∞: excluded); outside it
   the loop diverges for every k > k_D k_P / (m_d k_I − k_D k_F).
 - ``parallel_passivity``: (28) with (42)–(43) in the convention above,
   r = ẋ_d + λ₁ Δx + λ₂ z,  ṙ = ẍ_d + λ₁ Δẋ + λ₂ Δf,
@@ -39,8 +40,10 @@ not controlled (no claim on its posture). Without the gravity part the task-spac
 leaves (1 − J_Aᵀ J̄ᵀ) g_q acting on the self-motion: the Panda's elbow then sags at 2.5 rad/s
 within 0.4 s under k_N = 2 N m s/rad on the plane scenario of tests/test_parallel_tracking.py.
 
-Δt is checked positive; the laws are derived in continuous time and are meant for
-Δt ≤ DT_MAX (the scenarios run at 1 kHz).
+Δt is range-checked to [DT_RANGE[0], DT_MAX] (DT_MAX = 0.01 s, shared with the regulation
+laws): the laws and their conditions are derived in continuous time, the scenarios run at
+1 kHz. The adaptive law's Lyapunov argument is continuous-time too: at 1 kHz on the UR5 a fast
+adaptation (Γ = 0.01 · 1) makes V grow (tests/test_parallel_tracking.py).
 """
 
 from __future__ import annotations
@@ -49,6 +52,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import casadi as cs
+
+from hybridgen.runtime.core.contract import DT_RANGE
 
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
@@ -66,13 +71,10 @@ from ..task_space import (
     task_space_model,
     task_space_regressor,
 )
+from .parallel_regulation import DT_MAX
 
 if TYPE_CHECKING:
     from ..task import Task
-
-DT_MAX = 0.01
-"""s: the largest sample time the continuous-time design is meant for (documented, not
-checked: the contract has no upper-bound check yet)."""
 
 WORLD = "world"
 PARAMETER_FRAME = "parameters in each body's joint frame"
@@ -89,8 +91,8 @@ PORT_Z = Port("N s", "∫Δf", "z = ∫ Δf dt, (21), 002", "integral of the for
               "Delta f = f_d + f_meas (the state)", frame=WORLD)
 PORT_Z_NEXT = Port("N s", "∫Δf", "z_next = z + Δt Δf", "the state at the next sample",
                    frame=WORLD)
-PORT_DT = Port("s", "Δt", "z_next = z + Δt ż", "sample time (> 0; meant for <= 0.01 s)",
-               checks=("positive",))
+PORT_DT = Port("s", "Δt", "z_next = z + Δt ż", f"sample time, {DT_RANGE[0]!r} <= dt <= "
+               f"{DT_MAX!r}", checks=("range",), bounds=(DT_RANGE[0], DT_MAX))
 PORT_U = Port("N", "u", "τ = J_Aᵀ u, (4), 002", "task-space driving force", frame=WORLD)
 PORT_TAU = Port("N m|N", "τ", "τ = J_Aᵀ u (4), + (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) for m < n",
                 "joint torque command")
@@ -171,7 +173,7 @@ def _torque(sig: Signature, task: Task, c: _Common, u: cs.SX) -> None:
 def build_parallel_inverse_dynamics(task: Task) -> Derived:
     """parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P,
     k_D, k_F, k_I[, k_N]) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next,
-    margin, pivot_ratio): (17), (19)–(21), module docstring."""
+    gain_margin, pivot_ratio): (17), (19)–(21), module docstring."""
     sig = Signature("parallel_inverse_dynamics")
     c = _common(sig, task, TASK_SIZE)
     m_d = sig.input("m_d", 1, _scalar_gain("m_d", "kg", "(20)-(21), 002", "desired mass"))
@@ -191,9 +193,11 @@ def build_parallel_inverse_dynamics(task: Task) -> Derived:
     sig.output("delta_x", c.delta_x, PORT_DELTA_X)
     sig.output("delta_f", c.delta_f, PORT_DELTA_F)
     sig.output("z_next", c.z + c.dt * c.delta_f, PORT_Z_NEXT)
-    sig.output("margin", k_D * k_F - m_d * k_I,
-               Port("kg/s", "k_D k_F − m_d k_I", "Routh-Hurwitz of (27) for every k > 0",
-                    "stability margin for every stiffness: > 0 inside the region"))
+    sig.output("gain_margin", k_D * k_F / (m_d * k_I) - 1,
+               Port("1", "k_D k_F / (m_d k_I) − 1", "Routh-Hurwitz of (27) for every k > 0",
+                    "k_D k_F/(m_d k_I) - 1, > 0 inside: (27) Hurwitz for every stiffness k "
+                    "(necessary and sufficient for all k > 0); <= 0 -> STATUS_INVALID_INPUT",
+                    checks=("condition",)))
     sig.output("pivot_ratio", ts.pivot_ratio, PORT_PIVOT)
     return sig.function()
 

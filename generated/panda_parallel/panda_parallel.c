@@ -10084,7 +10084,7 @@ CASADI_SYMBOL_EXPORT int panda_parallel_gravity_regressor_work_bytes(casadi_int 
   return 0;
 }
 
-/* panda_parallel_parallel_inverse_dynamics:(q[7],q_dot[7],x_d[3],x_d_dot[3],x_d_ddot[3],f_d[3],f_meas[3],z[3],dt,m_d,k_P,k_D,k_F,k_I,k_N)->(tau[7],tau_unsaturated[7],tau_safe[7],u[3],a[3],delta_x[3],delta_f[3],z_next[3],margin,pivot_ratio) */
+/* panda_parallel_parallel_inverse_dynamics:(q[7],q_dot[7],x_d[3],x_d_dot[3],x_d_ddot[3],f_d[3],f_meas[3],z[3],dt,m_d,k_P,k_D,k_F,k_I,k_N)->(tau[7],tau_unsaturated[7],tau_safe[7],u[3],a[3],delta_x[3],delta_f[3],z_next[3],gain_margin,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -16077,6 +16077,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   if (res[7]!=0) res[7][2]=a386;
   a357=(a357*a358);
   a369=(a369*a373);
+  a357=(a357/a369);
+  a369=1.;
   a357=(a357-a369);
   if (res[8]!=0) res[8][0]=a357;
   a357=casadi_fabs(a194);
@@ -16180,7 +16182,7 @@ CASADI_SYMBOL_EXPORT const char* panda_parallel_parallel_inverse_dynamics_name_o
     case 5: return "delta_x";
     case 6: return "delta_f";
     case 7: return "z_next";
-    case 8: return "margin";
+    case 8: return "gain_margin";
     case 9: return "pivot_ratio";
     default: return 0;
   }
@@ -23200,10 +23202,31 @@ static int panda_parallel_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
+/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+   among them). */
+static int panda_parallel_tiny(const casadi_real* x, int n) {
+  int k, any = 0;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  return any;
+}
+
+/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+static void panda_parallel_flush(casadi_real* x, int n) {
+  int k;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+}
+
 /* 1 if x[0..n) are all > 0 (NaN is not). */
 static int panda_parallel_positive(const casadi_real* x, int n) {
   int k, ok = 1;
   for (k = 0; k < n; ++k) ok &= x[k] > 0;
+  return ok;
+}
+
+/* 1 if x[0..n) are all within [lower, upper] (NaN is not). */
+static int panda_parallel_in_range(const casadi_real* x, int n, casadi_real lower, casadi_real upper) {
+  int k, ok = 1;
+  for (k = 0; k < n; ++k) ok &= x[k] >= lower && x[k] <= upper;
   return ok;
 }
 
@@ -23277,6 +23300,12 @@ int panda_parallel_dynamics_eval(const panda_parallel_dynamics_in* in, panda_par
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
   if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7)) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_parallel_flush(work->flushed.q, 7);
+    panda_parallel_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->M;
@@ -23337,6 +23366,12 @@ int panda_parallel_task_space_dynamics_eval(const panda_parallel_task_space_dyna
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
   if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7)) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_parallel_flush(work->flushed.q, 7);
+    panda_parallel_flush(work->flushed.q_dot, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->res[0] = out->x;
@@ -23394,6 +23429,11 @@ int panda_parallel_gravity_regressor_eval(const panda_parallel_gravity_regressor
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
   if (!panda_parallel_finite(in->q, 7)) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (panda_parallel_tiny(in->q, 7)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_parallel_flush(work->flushed.q, 7);
+    in = &work->flushed;
+  }
   work->arg[0] = in->q;
   work->res[0] = out->G_q;
   if (panda_parallel_gravity_regressor(work->arg, work->res, work->iw, work->w, 0)) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_EVAL_FAILED; }
@@ -23439,7 +23479,7 @@ static void panda_parallel_parallel_inverse_dynamics_zero(panda_parallel_paralle
   for (k = 0; k < 3; ++k) out->delta_x[k] = 0;
   for (k = 0; k < 3; ++k) out->delta_f[k] = 0;
   for (k = 0; k < 3; ++k) out->z_next[k] = 0;
-  for (k = 0; k < 1; ++k) out->margin[k] = 0;
+  for (k = 0; k < 1; ++k) out->gain_margin[k] = 0;
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
@@ -23477,7 +23517,26 @@ int panda_parallel_parallel_inverse_dynamics_eval(const panda_parallel_parallel_
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_inverse_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
   if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->x_d_dot, 3) || !panda_parallel_finite(in->x_d_ddot, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->m_d, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (!panda_parallel_positive(in->dt, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->x_d_dot, 3) || panda_parallel_tiny(in->x_d_ddot, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->m_d, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_parallel_flush(work->flushed.q, 7);
+    panda_parallel_flush(work->flushed.q_dot, 7);
+    panda_parallel_flush(work->flushed.x_d, 3);
+    panda_parallel_flush(work->flushed.x_d_dot, 3);
+    panda_parallel_flush(work->flushed.x_d_ddot, 3);
+    panda_parallel_flush(work->flushed.f_d, 3);
+    panda_parallel_flush(work->flushed.f_meas, 3);
+    panda_parallel_flush(work->flushed.z, 3);
+    panda_parallel_flush(work->flushed.dt, 1);
+    panda_parallel_flush(work->flushed.m_d, 1);
+    panda_parallel_flush(work->flushed.k_P, 1);
+    panda_parallel_flush(work->flushed.k_D, 1);
+    panda_parallel_flush(work->flushed.k_F, 1);
+    panda_parallel_flush(work->flushed.k_I, 1);
+    panda_parallel_flush(work->flushed.k_N, 1);
+    in = &work->flushed;
+  }
+  if (!panda_parallel_in_range(in->dt, 1, 1e-06, 0.01)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->m_d, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_P, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_D, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
@@ -23507,11 +23566,12 @@ int panda_parallel_parallel_inverse_dynamics_eval(const panda_parallel_parallel_
   work->res[5] = out->delta_x;
   work->res[6] = out->delta_f;
   work->res[7] = out->z_next;
-  work->res[8] = out->margin;
+  work->res[8] = out->gain_margin;
   work->res[9] = out->pivot_ratio;
   if (panda_parallel_parallel_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_EVAL_FAILED);
+  if (!(out->gain_margin[0] > 0)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->a, 3) || !panda_parallel_finite(out->delta_x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->z_next, 3) || !panda_parallel_finite(out->margin, 1) || !panda_parallel_finite(out->pivot_ratio, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->a, 3) || !panda_parallel_finite(out->delta_x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->z_next, 3) || !panda_parallel_finite(out->gain_margin, 1) || !panda_parallel_finite(out->pivot_ratio, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -23607,7 +23667,24 @@ int panda_parallel_parallel_passivity_eval(const panda_parallel_parallel_passivi
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_passivity_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
   if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->x_d_dot, 3) || !panda_parallel_finite(in->x_d_ddot, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->lambda_1, 1) || !panda_parallel_finite(in->lambda_2, 1) || !panda_parallel_finite(in->k_N, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (!panda_parallel_positive(in->dt, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->x_d_dot, 3) || panda_parallel_tiny(in->x_d_ddot, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->lambda_1, 1) || panda_parallel_tiny(in->lambda_2, 1) || panda_parallel_tiny(in->k_N, 1)) {  /* read as 0 */
+    work->flushed = *in;
+    panda_parallel_flush(work->flushed.q, 7);
+    panda_parallel_flush(work->flushed.q_dot, 7);
+    panda_parallel_flush(work->flushed.x_d, 3);
+    panda_parallel_flush(work->flushed.x_d_dot, 3);
+    panda_parallel_flush(work->flushed.x_d_ddot, 3);
+    panda_parallel_flush(work->flushed.f_d, 3);
+    panda_parallel_flush(work->flushed.f_meas, 3);
+    panda_parallel_flush(work->flushed.z, 3);
+    panda_parallel_flush(work->flushed.dt, 1);
+    panda_parallel_flush(work->flushed.k_D, 1);
+    panda_parallel_flush(work->flushed.lambda_1, 1);
+    panda_parallel_flush(work->flushed.lambda_2, 1);
+    panda_parallel_flush(work->flushed.k_N, 1);
+    in = &work->flushed;
+  }
+  if (!panda_parallel_in_range(in->dt, 1, 1e-06, 0.01)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_D, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->lambda_1, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->lambda_2, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);

@@ -26,19 +26,23 @@
  * No heap, no stdio, no VLAs, no recursion; libm only.
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
- * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper),
+ * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_parallel_dynamics_eval             <= 72 bytes
- *   panda_parallel_task_space_dynamics_eval  <= 56 bytes
- *   panda_parallel_gravity_regressor_eval    <= 24 bytes
- *   panda_parallel_parallel_inverse_dynamics_eval <= 120 bytes
- *   panda_parallel_parallel_passivity_eval   <= 136 bytes
+ *   panda_parallel_dynamics_eval             <= 88 bytes
+ *   panda_parallel_task_space_dynamics_eval  <= 72 bytes
+ *   panda_parallel_gravity_regressor_eval    <= 32 bytes
+ *   panda_parallel_parallel_inverse_dynamics_eval <= 176 bytes
+ *   panda_parallel_parallel_passivity_eval   <= 192 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PARALLEL_STATUS_* below. A refusal takes precedence over a
- * degraded code; among degraded codes the largest wins (SATURATED > NEAR_SINGULAR >
- * NOT_CONVERGED); each condition stays readable from its output (pivot_ratio against
- * PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated, converged).
+ * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
+ * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
+ * (pivot_ratio against PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * converged, a residual against its tolerance, a margin against 0).
+ * Inputs: entries below PANDA_PARALLEL_TINY_INPUT in magnitude are read as 0 (in a copy in the
+ * workspace, after the finite check and before every other check), so that a subnormal input
+ * cannot slow a tick down.
  *
  * Torque commands (an output "checked: saturate", always named tau): the wrapper clips each
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
@@ -55,15 +59,22 @@
  * Checks, in this order in every *_eval (input checks input by input; a port's doc block
  * says "checked: <name>" for the ones it declares; the first that fails decides the status):
  *   finite             input, else NONFINITE_INPUT: every entry of every input is finite
- *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 (|a_ij| + |a_ji|) for i > j
+ *   unit_pairs         input, else INVALID_INPUT: the input q (every function, robots with continuous joints): each (cos, sin) pair has |c^2 + s^2 - 1| <= 1e-06
  *   positive           input, else INVALID_INPUT: every entry > 0 (NaN is not)
+ *   nonnegative        input, else INVALID_INPUT: every entry >= 0 (NaN is not)
+ *   range              input, else INVALID_INPUT: every entry within the port's closed range [lower, upper] (a dt: [1e-06, 0.1] s)
+ *   symmetric          input, else INVALID_INPUT: square, |a_ij - a_ji| <= 1e-09 max_kl |a_kl| for i > j
+ *   psd                input, else INVALID_INPUT: square, symmetric as above, and shift I + A positive definite (every LDL^T pivot > 0) for shift = 1e-09 max_j |a_jj| (positive semi-definite)
  *   spd                input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of A is > 0 and >= 1e-12 a_jj (symmetric positive definite; NaN is not)
  *   identity_plus_spd  input, else INVALID_INPUT: square, symmetric as above, and every LDL^T pivot d_j of I + K is > 0 and >= 1e-12 (1 + k_jj) (I + K positive definite; K = 0 passes)
+ *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
  *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded; checked last)
+ *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
+ *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
  */
 
 #include <stddef.h>
@@ -86,15 +97,20 @@ extern "C" {
 #define PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define PANDA_PARALLEL_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
 #define PANDA_PARALLEL_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
-#define PANDA_PARALLEL_STATUS_INVALID_INPUT (-6)  /* an input that must be symmetric is not (relative 1e-09 per entry pair), one that must be positive is not, or one that must be symmetric positive definite (or K with I + K positive definite) is not; outputs are zero */
+#define PANDA_PARALLEL_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define PANDA_PARALLEL_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
 #define PANDA_PARALLEL_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
 #define PANDA_PARALLEL_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
+#define PANDA_PARALLEL_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
+#define PANDA_PARALLEL_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
 
 /* ---- Thresholds the checks use ---- */
 #define PANDA_PARALLEL_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_PARALLEL_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#define PANDA_PARALLEL_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#define PANDA_PARALLEL_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
+#define PANDA_PARALLEL_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_PARALLEL_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
 #define PANDA_PARALLEL_SYMMETRY_TOLERANCE 1e-09  /* relative, per entry pair */
 
@@ -137,7 +153,7 @@ int panda_parallel_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_parallel_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_parallel_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -184,7 +200,8 @@ typedef struct {
   casadi_real J[PANDA_PARALLEL_DYNAMICS_OUT_J_LEN];
   casadi_real J_dot_q_dot[PANDA_PARALLEL_DYNAMICS_OUT_J_DOT_Q_DOT_LEN];
 } panda_parallel_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_parallel_dynamics_in flushed;  /* the inputs with |x| < PANDA_PARALLEL_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
@@ -206,7 +223,7 @@ int panda_parallel_dynamics_eval_batch(long n, const panda_parallel_dynamics_in*
 size_t panda_parallel_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_task_space_dynamics(q, q_dot) -> (x, x_dot, J_A, Jdot_qdot, B, C, Bdot, g, mu_N, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 72 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -272,7 +289,8 @@ typedef struct {
   casadi_real mu_N[PANDA_PARALLEL_TASK_SPACE_DYNAMICS_OUT_MU_N_LEN];
   casadi_real pivot_ratio[PANDA_PARALLEL_TASK_SPACE_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } panda_parallel_task_space_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_parallel_task_space_dynamics_in flushed;  /* the inputs with |x| < PANDA_PARALLEL_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[2];
   casadi_real* res[10];
   casadi_int iw[1];
@@ -294,7 +312,7 @@ int panda_parallel_task_space_dynamics_eval_batch(long n, const panda_parallel_t
 size_t panda_parallel_task_space_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_gravity_regressor(q) -> (G_q) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 32 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -313,7 +331,8 @@ typedef struct {
 typedef struct {
   casadi_real G_q[PANDA_PARALLEL_GRAVITY_REGRESSOR_OUT_G_Q_LEN];
 } panda_parallel_gravity_regressor_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_parallel_gravity_regressor_in flushed;  /* the inputs with |x| < PANDA_PARALLEL_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[1];
   casadi_real* res[1];
   casadi_int iw[1];
@@ -334,8 +353,8 @@ int panda_parallel_gravity_regressor_eval_batch(long n, const panda_parallel_gra
 /* sizeof of panda_parallel_gravity_regressor_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_parallel_gravity_regressor_sizeof(int which);
 
-/* ==== panda_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I, k_N) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, margin, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 120 bytes.
+/* ==== panda_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I, k_N) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, gain_margin, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 176 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -354,9 +373,9 @@ size_t panda_parallel_gravity_regressor_sizeof(int which);
  *       unit N; frame: world; symbol -f; f = -f_meas, (14), 002
  *   z[3] integral of the force error Delta f = f_d + f_meas (the state)
  *       unit N s; frame: world; symbol int Deltaf; z = int  Deltaf dt, (21), 002
- *   dt[1] sample time (> 0; meant for <= 0.01 s)
+ *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol Deltat; z_next = z + Deltat z_dot
- *       checked: positive
+ *       checked: range
  *   m_d[1] desired mass (> 0)
  *       unit kg; symbol m_d; (20)-(21), 002
  *       checked: positive
@@ -395,8 +414,9 @@ size_t panda_parallel_gravity_regressor_sizeof(int which);
  *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f = f_d + f_meas
  *   z_next[3] the state at the next sample
  *       unit N s; frame: world; symbol int Deltaf; z_next = z + Deltat Deltaf
- *   margin[1] stability margin for every stiffness: > 0 inside the region
- *       unit kg/s; symbol k_D k_F - m_d k_I; Routh-Hurwitz of (27) for every k > 0
+ *   gain_margin[1] k_D k_F/(m_d k_I) - 1, > 0 inside: (27) Hurwitz for every stiffness k (necessary and sufficient for all k > 0); <= 0 -> STATUS_INVALID_INPUT
+ *       unit 1; symbol k_D k_F / (m_d k_I) - 1; Routh-Hurwitz of (27) for every k > 0
+ *       checked: condition
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J_A M^-1 J_A^T; J_A^T J_A for the regressors); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots
  *       checked: pivot
@@ -424,7 +444,7 @@ size_t panda_parallel_gravity_regressor_sizeof(int which);
 #define PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_DELTA_X_LEN 3
 #define PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_DELTA_F_LEN 3
 #define PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_Z_NEXT_LEN 3
-#define PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_MARGIN_LEN 1
+#define PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_GAIN_MARGIN_LEN 1
 #define PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_PIVOT_RATIO_LEN 1
 typedef struct {
   casadi_real q[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_IN_Q_LEN];
@@ -452,10 +472,11 @@ typedef struct {
   casadi_real delta_x[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_DELTA_X_LEN];
   casadi_real delta_f[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_DELTA_F_LEN];
   casadi_real z_next[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_Z_NEXT_LEN];
-  casadi_real margin[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_MARGIN_LEN];
+  casadi_real gain_margin[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_GAIN_MARGIN_LEN];
   casadi_real pivot_ratio[PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_PIVOT_RATIO_LEN];
 } panda_parallel_parallel_inverse_dynamics_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_parallel_parallel_inverse_dynamics_in flushed;  /* the inputs with |x| < PANDA_PARALLEL_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[15];
   casadi_real* res[10];
   casadi_int iw[1];
@@ -477,7 +498,7 @@ int panda_parallel_parallel_inverse_dynamics_eval_batch(long n, const panda_para
 size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_parallel_passivity(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, k_N) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 136 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 192 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -496,9 +517,9 @@ size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
  *       unit N; frame: world; symbol -f; f = -f_meas, (14), 002
  *   z[3] integral of the force error Delta f = f_d + f_meas (the state)
  *       unit N s; frame: world; symbol int Deltaf; z = int  Deltaf dt, (21), 002
- *   dt[1] sample time (> 0; meant for <= 0.01 s)
+ *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol Deltat; z_next = z + Deltat z_dot
- *       checked: positive
+ *       checked: range
  *   k_D[1] damping gain (> 0)
  *       unit N s/m; symbol k_D; (28), 002
  *       checked: positive
@@ -591,7 +612,8 @@ typedef struct {
   casadi_real z_next[PANDA_PARALLEL_PARALLEL_PASSIVITY_OUT_Z_NEXT_LEN];
   casadi_real pivot_ratio[PANDA_PARALLEL_PARALLEL_PASSIVITY_OUT_PIVOT_RATIO_LEN];
 } panda_parallel_parallel_passivity_out;
-typedef struct {  /* CasADi's work vectors, sized at generation */
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_parallel_parallel_passivity_in flushed;  /* the inputs with |x| < PANDA_PARALLEL_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[13];
   casadi_real* res[11];
   casadi_int iw[1];
