@@ -472,6 +472,7 @@ def test_the_margin_of_the_inverse_dynamics_law_separates_stable_from_unstable(t
         _, fs = simulate(task, plane, law, q0, np.zeros(3), 800)
         tails[k_I] = np.linalg.norm(f_d + fs[700:], axis=1).max()
     record_error("ur5_parallel", "margin +1: |df| N", tails[10.0], 1)
+    record_error("ur5_parallel", "margin -1/3: |df| N", tails[30.0], 1)
     assert tails[10.0] < 0.05 and tails[30.0] > 10.0
 
 
