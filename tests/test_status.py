@@ -415,6 +415,12 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
     "parallel_pid_adaptive_gravity": _translational_singular,
     "parallel_output_feedback": _translational_singular,
+    "task_space_dynamics": _translational_singular,  # J_A M^-1 J_A^T singular
+    "task_space_regressor": _translational_singular,  # J_A^T J_A singular
+    "gravity_regressor": _translational_singular,
+    "parallel_inverse_dynamics": _translational_singular,
+    "parallel_passivity": _translational_singular,
+    "parallel_passivity_adaptive": _translational_singular,
 }
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
@@ -632,6 +638,10 @@ NO_OVERFLOW = {
     ("panda_regulation", "parallel_pid"), ("panda_regulation", "parallel_pid_adaptive_gravity"),
     ("panda_regulation", "parallel_output_feedback"),
     ("panda_regulation", "parallel_output_feedback_init"),
+    # the gravity regressor has only q; (28) for m = n is linear in q_dot (C r with r
+    # independent of q_dot; the Panda's mu_N is quadratic in it)
+    ("ur5_parallel", "gravity_regressor"), ("panda_parallel", "gravity_regressor"),
+    ("ur5_parallel", "parallel_passivity"),
 }
 
 

@@ -20,6 +20,7 @@ from . import (
     general_contact,
     multifinger,
     parallel_regulation,
+    parallel_tracking,
     unknown_environment,
 )
 
@@ -50,7 +51,7 @@ def _registry(*groups: Iterable[Derivation]) -> Registry:
 DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
     constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
-    parallel_regulation.DERIVATIONS)
+    parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:
