@@ -18,8 +18,9 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.robot import SymbolicRobot, effort_limits, joint_damping
-from hybridgen.derive.schemes.parallel_regulation import DT_MAX, gravity_regressor
+from hybridgen.derive.schemes.parallel_regulation import DT_MAX
 from hybridgen.derive.task import load_task
+from hybridgen.derive.task_space import joint_gravity_regressor as gravity_regressor
 from hybridgen.runtime import InputError, StatusError, load
 
 from conftest import record_error
@@ -27,8 +28,8 @@ from reference import rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
 
-Q_REF = {"ur5_regulation": np.array([0.3, -1.6, 1.6]),
-         "panda_regulation": np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])}
+Q_REF = {"ur5_parallel": np.array([0.3, -1.6, 1.6]),
+         "panda_parallel": np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])}
 TASKS = list(Q_REF)
 STATES = 20
 GAINS = dict(k_P=2000.0, k_D=200.0, k_F=1.0, k_I=10.0)
@@ -344,11 +345,11 @@ def test_output_feedback_margin_is_necessary_for_the_certificate_80(tasks, modul
     gain_margin < 0 ⇒ the form is indefinite for every B tried (B-independent necessity).
     The generated gain_margin equals the formula inside; outside, the call is refused
     (INVALID_INPUT naming the condition gain_margin) with tau_safe kept."""
-    task = tasks["ur5_regulation"]
-    fn = modules["ur5_regulation"]["parallel_output_feedback"]
+    task = tasks["ur5_parallel"]
+    fn = modules["ur5_parallel"]["parallel_output_feedback"]
     rng = np.random.default_rng(21)
     inside = outside = 0
-    q = Q_REF["ur5_regulation"]
+    q = Q_REF["ur5_parallel"]
     for _ in range(60):
         kP, kD, kF, kI = (rng.uniform(100, 3000), rng.uniform(5, 300), rng.uniform(0, 2),
                           rng.uniform(1, 50))
@@ -427,7 +428,7 @@ def test_bad_inputs_are_refused_naming_the_input_and_keep_tau_safe(name, kind, t
 def test_a_singular_task_jacobian_is_refused_with_its_pivot(kind, tasks, modules):
     """The UR5's elbow singularity (det J_A = 0, found by bisection on q3): SINGULAR, tau_safe
     kept; 0.3 rad away the call succeeds with a pivot ratio above the threshold."""
-    name = "ur5_regulation"
+    name = "ur5_parallel"
     task, fn = tasks[name], modules[name][kind]
     model, frame = task.robot.model, task.robot.frame_id
     q1, q2 = 0.3, -1.0
@@ -619,7 +620,7 @@ def test_null_space_damping_adds_no_task_acceleration_and_only_dissipates(kind, 
     """Panda (m = 3 < n = 7): the d_N part of τ (τ at d_N = 2 minus τ at d_N = 1, i.e. τ_N at
     d_N = 1) satisfies J_A M⁻¹ τ_N = 0 (dynamically consistent: (1) unchanged) and
     wᵀ τ_N ≤ 0 for the damped velocity w (q̇, or the filtered v_q of the output feedback)."""
-    name = "panda_regulation"
+    name = "panda_parallel"
     task, fn = tasks[name], modules[name][kind]
     rng = np.random.default_rng(17)
     for _ in range(STATES):
@@ -694,7 +695,7 @@ def test_force_dominance_recovers_contact_when_x_d_is_off_the_plane(kind, tasks,
     in free space Δf = f_d, so ι ramps at f_d and pushes the robot onto the plane, where it
     settles at (44), (47), which do not depend on x_d's normal component: the force loop
     dominates the position loop (Sec. 3). UR5, 4 s (6 s for the adaptive law)."""
-    name = "ur5_regulation"
+    name = "ur5_parallel"
     task, mod = tasks[name], modules[name]
     model, frame, q0, _, fixed, _, P = _loop_setup(task, name)
     x_start = terms(model, frame, q0).x

@@ -632,12 +632,12 @@ NO_OVERFLOW = {
     ("ur5_crank", "environment_coordinates"), ("ur5_spring_plate", "environment_coordinates"),
     ("panda_rigid_plane", "environment_coordinates"),
     # paper 002: each law is linear in every input but q, which enters through sin and cos
-    ("ur5_regulation", "parallel_pid"), ("ur5_regulation", "parallel_pid_adaptive_gravity"),
-    ("ur5_regulation", "parallel_output_feedback"),
-    ("ur5_regulation", "parallel_output_feedback_init"),
-    ("panda_regulation", "parallel_pid"), ("panda_regulation", "parallel_pid_adaptive_gravity"),
-    ("panda_regulation", "parallel_output_feedback"),
-    ("panda_regulation", "parallel_output_feedback_init"),
+    ("ur5_parallel", "parallel_pid"), ("ur5_parallel", "parallel_pid_adaptive_gravity"),
+    ("ur5_parallel", "parallel_output_feedback"),
+    ("ur5_parallel", "parallel_output_feedback_init"),
+    ("panda_parallel", "parallel_pid"), ("panda_parallel", "parallel_pid_adaptive_gravity"),
+    ("panda_parallel", "parallel_output_feedback"),
+    ("panda_parallel", "parallel_output_feedback_init"),
     # the gravity regressor has only q; (28) for m = n is linear in q_dot (C r with r
     # independent of q_dot; the Panda's mu_N is quadratic in it)
     ("ur5_parallel", "gravity_regressor"), ("panda_parallel", "gravity_regressor"),

@@ -42,8 +42,9 @@ Sampling: ι and θ̂ by forward Euler (the law at tick k uses z_k); the filters
 exact zero-order-hold discretisation a = exp(−α dt), under which −α φ + β Δf + K v = 0 holds at
 every tick when it holds at the first (f_meas = −K (x − x_0)): (71) in discrete time.
 
-The robot terms (x, J_A, g, G) are built here from derive/robot.py; derive/task_space.py will own
-them (to be de-duplicated at the merge).
+The robot terms: G from derive/task_space.py (``joint_gravity_regressor``); x, J_A, g and the
+factorisations of M and J_A M⁻¹ J_Aᵀ in ``TaskPoint`` (position-level only: the regulators need
+no task-space velocity terms, which ``task_space_model`` would add to the kernel).
 """
 
 from __future__ import annotations
@@ -59,15 +60,14 @@ from hybridgen.runtime.core.contract import DT_RANGE
 from ..errors import TaskError
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, torque_command, torque_regressor
+from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, torque_command
+from ..task_space import GRAVITY_PARAMETERS_PER_BODY, joint_gravity_regressor
 
 if TYPE_CHECKING:
     from ..task import Task
 
 M_TASK = 3
 """Task dimension m: the frame origin's position (Sec. 2.1: m = 3, translational)."""
-GRAVITY_PARAMETERS = 4
-"""θ per body (13): m, m c_x, m c_y, m c_z (joint frame; pinocchio toDynamicParameters()[:4])."""
 DT_MAX = 0.01
 """s: the largest sample time accepted (100 Hz), below the contract's DT_RANGE[1]: the laws
 are continuous-time designs and the forward-Euler ι, θ̂ lag the loop by one sample."""
@@ -75,7 +75,7 @@ are continuous-time designs and the forward-Euler ι, θ̂ lag the loop by one s
 WORLD = "world"
 
 
-# --- robot terms (derive/task_space.py will own these) -------------------------------------
+# --- robot terms at the position level -------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -112,20 +112,12 @@ class TaskPoint:
         return -d_N * NtNw
 
 
-def gravity_regressor(sym: SymbolicRobot) -> cs.SX:
-    """G(q) (nv x 4 nb) with g(q) = G θ (13): the mass and first-moment columns of the torque
-    regressor at q̇ = q̈ = 0 (the inertia columns vanish there)."""
-    nv = sym.n
-    Y = torque_regressor(sym, cs.SX.zeros(nv), cs.SX.zeros(nv))
-    return cs.horzcat(*[Y[:, 10 * i: 10 * i + GRAVITY_PARAMETERS] for i in range(nv)])
-
-
 def task_point(task: Task, q: cs.SX) -> TaskPoint:
     sym = SymbolicRobot(task.robot, q)
     nv = task.robot.nv
     J_A = sym.frame_jacobian()[:M_TASK, :]
     g = sym.rnea(cs.SX.zeros(nv), None, gravity=True)
-    G = gravity_regressor(sym)
+    G = joint_gravity_regressor(sym)
     x = sym.frame_placement().p
     if nv == M_TASK:
         K = Cholesky(cs.mtimes(J_A, J_A.T))
@@ -138,7 +130,7 @@ def task_point(task: Task, q: cs.SX) -> TaskPoint:
 
 def n_gravity_parameters(task: Task) -> int:
     """r = 4 per body (13)."""
-    return GRAVITY_PARAMETERS * task.robot.nv
+    return GRAVITY_PARAMETERS_PER_BODY * task.robot.nv
 
 
 # --- ports ----------------------------------------------------------------------------------
