@@ -72,11 +72,11 @@ class Terms:
         JMi = self.J @ np.linalg.inv(self.M)
         return np.linalg.solve(JMi @ self.J.T, JMi @ Y)
 
-    def null_damping(self, d_N: float, w: np.ndarray) -> np.ndarray:
+    def null_damping(self, k_N: float, w: np.ndarray) -> np.ndarray:
         Mi = np.linalg.inv(self.M)
         Jbar = Mi @ self.J.T @ np.linalg.inv(self.J @ Mi @ self.J.T)
         N = np.eye(len(w)) - Jbar @ self.J
-        return -d_N * N.T @ N @ w
+        return -k_N * N.T @ N @ w
 
 
 def terms(model: pin.Model, frame: int, q: np.ndarray) -> Terms:
@@ -138,7 +138,7 @@ def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = N
               + extra)
     tau = t.J.T @ u_free + g_hat_q
     if w is not None:
-        tau = tau + t.null_damping(inp["d_N"].item(), w)
+        tau = tau + t.null_damping(inp["k_N"].item(), w)
     out.update(tau=tau, u=u_free + t.jbar_t(g_hat_q), z_next=np.concatenate(z_next))
     return out
 
@@ -159,7 +159,7 @@ def random_inputs(kind: str, task, rng: np.random.Generator, q: np.ndarray) -> d
                k_D=one(rng.uniform(50, 300)), k_F=one(rng.uniform(0.1, 2)),
                k_I=one(rng.uniform(1, 30)))
     if nv > 3:
-        inp["d_N"] = one(rng.uniform(1, 10))
+        inp["k_N"] = one(rng.uniform(1, 10))
     if kind == "parallel_pid":
         inp["z"] = rng.standard_normal(3)
         inp["theta_hat"] = theta_of(task.robot.model) * rng.uniform(0.5, 1.5, r)
@@ -245,7 +245,7 @@ def test_the_model_parameters_give_perfect_gravity_compensation(name, tasks, mod
     nv = task.robot.nv
     out = fn(q=q, q_dot=np.zeros(nv), x_d=t.x, f_d=np.zeros(3), f_meas=np.zeros(3),
              z=np.zeros(3), dt=one(DT), theta_hat=theta_of(task.robot.model),
-             **_scalars(GAINS), **({"d_N": one(D_N)} if nv > 3 else {}))
+             **_scalars(GAINS), **({"k_N": one(D_N)} if nv > 3 else {}))
     assert rel_err(out["tau"], t.g) < 1e-12
 
 
@@ -278,7 +278,7 @@ def test_filter_initialisation_makes_71_hold_at_every_tick(name, tasks, modules)
     K = k * np.outer(n, n)
     f_d = 10 * n
     base = dict(x_d=x_first, f_d=f_d, dt=one(DT), **_scalars(GAINS),
-                **({"d_N": one(D_N)} if robot.nv > 3 else {}))
+                **({"k_N": one(D_N)} if robot.nv > 3 else {}))
     alpha, beta = 150.0, 90.0
     filt = dict(alpha=one(alpha), beta=one(beta))
     f_meas0 = -K @ (x_first - x0)
@@ -413,7 +413,7 @@ def test_bad_inputs_are_refused_naming_the_input_and_keep_tau_safe(name, kind, t
     if kind == "parallel_output_feedback":
         bad += [("alpha", one(0.0)), ("beta", one(-1.0))]
     if task.robot.nv > 3:
-        bad += [("d_N", one(0.0))]
+        bad += [("k_N", one(0.0))]
     nan_z = inp["z"].copy()
     nan_z[-1] = np.nan
     bad += [("z", nan_z)]
@@ -518,7 +518,7 @@ def _loop_setup(task, name: str):
     x_d = x_start + 0.02 * t1 + 0.01 * NORMAL
     f_d = F_D * NORMAL
     fixed = dict(x_d=x_d, f_d=f_d, dt=one(DT), **_scalars(GAINS),
-                 **({"d_N": one(D_N)} if task.robot.nv > 3 else {}))
+                 **({"k_N": one(D_N)} if task.robot.nv > 3 else {}))
     P = np.eye(3) - np.outer(NORMAL, NORMAL)
     x_e = P @ x_d + NORMAL * (NORMAL @ plane.x0 + F_D / STIFFNESS)  # (44)
     return model, frame, q0, plane, fixed, x_e, P
@@ -561,7 +561,7 @@ def test_closed_loop_reaches_the_equilibrium_44_47(name, kind, tasks, modules):
     if kind == "parallel_pid_adaptive_gravity" and task.robot.nv > 3:
         # (66) adapts θ̂ on the task-space error only: the converged θ̂ leaves a null-space
         # gravity error Nᵀ (G θ̂ − g) that the damping balances by a steady self-motion,
-        # d_N Nᵀ N q̇ = Nᵀ (G θ̂ − g) (x at rest, the posture drifting)
+        # k_N Nᵀ N q̇ = Nᵀ (G θ̂ − g) (x at rest, the posture drifting)
         t = terms(model, frame, end["q"])
         Mi = np.linalg.inv(t.M)
         N = np.eye(model.nv) - Mi @ t.J.T @ np.linalg.solve(t.J @ Mi @ t.J.T, t.J)
@@ -617,8 +617,8 @@ def test_unknown_payload_offsets_pid_by_64_and_the_adaptive_law_removes_it(name,
 
 @pytest.mark.parametrize("kind", LAWS)
 def test_null_space_damping_adds_no_task_acceleration_and_only_dissipates(kind, tasks, modules):
-    """Panda (m = 3 < n = 7): the d_N part of τ (τ at d_N = 2 minus τ at d_N = 1, i.e. τ_N at
-    d_N = 1) satisfies J_A M⁻¹ τ_N = 0 (dynamically consistent: (1) unchanged) and
+    """Panda (m = 3 < n = 7): the k_N part of τ (τ at k_N = 2 minus τ at k_N = 1, i.e. τ_N at
+    k_N = 1) satisfies J_A M⁻¹ τ_N = 0 (dynamically consistent: (1) unchanged) and
     wᵀ τ_N ≤ 0 for the damped velocity w (q̇, or the filtered v_q of the output feedback)."""
     name = "panda_parallel"
     task, fn = tasks[name], modules[name][kind]
@@ -626,7 +626,7 @@ def test_null_space_damping_adds_no_task_acceleration_and_only_dissipates(kind, 
     for _ in range(STATES):
         q = random_q(task, rng, name)
         inp = random_inputs(kind, task, rng, q)
-        tau = [fn(**{**inp, "d_N": one(d)})["tau_unsaturated"] for d in (1.0, 2.0)]
+        tau = [fn(**{**inp, "k_N": one(d)})["tau_unsaturated"] for d in (1.0, 2.0)]
         tau_N = tau[1] - tau[0]
         t = terms(task.robot.model, task.robot.frame_id, q)
         w = inp["q_dot"]

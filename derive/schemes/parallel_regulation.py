@@ -17,14 +17,14 @@ after (21), Δx = x_d − x, which (48)–(83) keep). Generated functions (state
 
 Joint torque: τ = J_Aᵀ (u − ĝ(x)) + ĝ(q) + τ_N, which is τ = J_Aᵀ u (4) for m = n (ĝ(x) =
 J_A⁻ᵀ ĝ(q)) and uses the joint gravity directly for a redundant arm (m = 3 < n), where g(x) is
-not defined. There τ_N = −d_N Nᵀ N q̇, N = I − J̄ J_A, J̄ = M⁻¹ J_Aᵀ (J_A M⁻¹ J_Aᵀ)⁻¹, damps the
-self-motion: J_A M⁻¹ Nᵀ = 0 (no task-space acceleration) and q̇ᵀ τ_N = −d_N |N q̇|² ≤ 0 (it only
+not defined. There τ_N = −k_N Nᵀ N q̇, N = I − J̄ J_A, J̄ = M⁻¹ J_Aᵀ (J_A M⁻¹ J_Aᵀ)⁻¹, damps the
+self-motion: J_A M⁻¹ Nᵀ = 0 (no task-space acceleration) and q̇ᵀ τ_N = −k_N |N q̇|² ≤ 0 (it only
 dissipates). What changes in the claims for m < n: the equilibria (44), (47), (64)–(65) are
 unchanged (at rest J_Aᵀ (u − f) = 0 with J_A of full row rank), B becomes the pseudo-inertia
 (J_A M⁻¹ J_Aᵀ)⁻¹ and the paper's Lyapunov proofs (m = n) do not cover the self-motion: x
 converges, q reaches some point of the self-motion manifold (not unique), and a gravity error
 with a null-space component, Nᵀ (ĝ(q) − g(q)) ≠ 0, makes the posture drift at the steady rate
-d_N Nᵀ N q̇ = Nᵀ (ĝ − g). The adaptive law (66) sees only the task-space error, so its converged
+k_N Nᵀ N q̇ = Nᵀ (ĝ − g). The adaptive law (66) sees only the task-space error, so its converged
 θ̂ generally leaves such a component: on the Panda the hand settles at (44) while q̇ stays at
 1.5e-3 rad/s (tests/test_parallel_regulation.py).
 
@@ -104,12 +104,12 @@ class TaskPoint:
             return self.Lambda_inv_chol.solve(cs.mtimes(self.J_A, Y))
         return self.Lambda_inv_chol.solve(cs.mtimes(self.MinvJt.T, Y))
 
-    def null_damping(self, d_N: cs.SX, w: cs.SX) -> cs.SX:
-        """τ_N = −d_N Nᵀ N w (nv), N = I − J̄ J_A (only for nv > 3)."""
+    def null_damping(self, k_N: cs.SX, w: cs.SX) -> cs.SX:
+        """τ_N = −k_N Nᵀ N w (nv), N = I − J̄ J_A (only for nv > 3)."""
         assert self.MinvJt is not None
         Nw = w - cs.mtimes(self.MinvJt, self.Lambda_inv_chol.solve(cs.mtimes(self.J_A, w)))
         NtNw = Nw - cs.mtimes(self.J_A.T, self.Lambda_inv_chol.solve(cs.mtimes(self.MinvJt.T, Nw)))
-        return -d_N * NtNw
+        return -k_N * NtNw
 
 
 def task_point(task: Task, q: cs.SX) -> TaskPoint:
@@ -178,7 +178,7 @@ class _Common:
     k_D: cs.SX
     k_F: cs.SX
     k_I: cs.SX
-    d_N: cs.SX | None
+    k_N: cs.SX | None
 
 
 def _inputs(sig: Signature, task: Task, n_z: int, z_port: Port, q_dot_port: Port = PORT_Q_DOT
@@ -195,11 +195,11 @@ def _inputs(sig: Signature, task: Task, n_z: int, z_port: Port, q_dot_port: Port
     k_D = sig.input("k_D", 1, _gain("k_D", "N s/m", "(48), 002", "velocity gain"))
     k_F = sig.input("k_F", 1, _gain("k_F", "1", "(48), 002", "force gain"))
     k_I = sig.input("k_I", 1, _gain("k_I", "1/s", "(48), 002", "force integral gain"))
-    d_N = None
+    k_N = None
     if robot.nv > M_TASK:
-        d_N = sig.input("d_N", 1, _gain("d_N", "N m s/rad", "τ_N = −d_N Nᵀ N q̇",
+        k_N = sig.input("k_N", 1, _gain("k_N", "N m s/rad", "τ_N = −k_N Nᵀ N q̇",
                                         "null-space damping of the self-motion (nv > 3)"))
-    return _Common(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, d_N)
+    return _Common(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N)
 
 
 def _z_port(layout: str, equation: str) -> Port:
@@ -233,7 +233,7 @@ def _task_outputs(sig: Signature, tp: TaskPoint, u_free: cs.SX, g_hat_q: cs.SX,
 
 
 def build_parallel_pid(task: Task) -> Derived:
-    """parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I[, d_N], theta_hat)
+    """parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I[, k_N], theta_hat)
     -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio): (48),
 
         u = k_P Δx − k_D ẋ + ĝ(x) + f_d + k_F Δf + k_I ι,   ĝ = G θ̂ (13),   ι_next = ι + dt Δf,
@@ -248,7 +248,7 @@ def build_parallel_pid(task: Task) -> Derived:
     tp = task_point(task, c.q)
     u_free, delta_f = _pid_force(c, tp.x, cs.mtimes(tp.J_A, c.q_dot), c.z)
     g_hat_q = cs.mtimes(tp.G, theta_hat)
-    tau_N = None if c.d_N is None else tp.null_damping(c.d_N, c.q_dot)
+    tau_N = None if c.k_N is None else tp.null_damping(c.k_N, c.q_dot)
     torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, g_hat_q, tau_N), PORT_TAU)
     sig.output("z_next", c.z + c.dt * delta_f, Port("N s", "ι", "(48), 002", "next state"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)
@@ -257,7 +257,7 @@ def build_parallel_pid(task: Task) -> Derived:
 
 def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     """parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I
-    [, d_N], nu, delta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio): (48) with
+    [, k_N], nu, delta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio): (48) with
     ĝ = G θ̂ and the adaptive law (66),
 
         θ̂̇ = −(1/ν) G(x)ᵀ (ẋ − δ (Δx + k_I k_P⁻¹ ι)),   G(x) = J̄ᵀ G(q),
@@ -279,7 +279,7 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     g_hat_q = cs.mtimes(tp.G, theta_hat)
     s = x_dot - delta * (c.x_d - tp.x + c.k_I / c.k_P * iota)
     theta_dot = -cs.mtimes(tp.transpose_inverse(tp.G).T, s) / nu
-    tau_N = None if c.d_N is None else tp.null_damping(c.d_N, c.q_dot)
+    tau_N = None if c.k_N is None else tp.null_damping(c.k_N, c.q_dot)
     torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, g_hat_q, tau_N), PORT_TAU)
     sig.output("z_next", cs.vertcat(iota + c.dt * delta_f, theta_hat + c.dt * theta_dot),
                Port("N s; kg, kg m", "(ι, θ̂)", "(48), (66), 002", "next state",
@@ -302,7 +302,7 @@ def _of_layout(task: Task) -> str:
 
 
 def build_parallel_output_feedback(task: Task) -> Derived:
-    """parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I[, d_N],
+    """parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I[, k_N],
     alpha, beta) -> (tau, ..., z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin):
     (69),
 
@@ -329,8 +329,8 @@ def build_parallel_output_feedback(task: Task) -> Derived:
     tau_N = None
     if red:
         chi_q = c.z[9:]
-        assert c.d_N is not None
-        tau_N = tp.null_damping(c.d_N, beta * (c.q - chi_q))
+        assert c.k_N is not None
+        tau_N = tp.null_damping(c.k_N, beta * (c.q - chi_q))
         z_next.append(c.q + a * (chi_q - c.q))
     torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, tp.g, tau_N), PORT_TAU)
     sig.output("z_next", cs.vertcat(*z_next), Port("as z", "z", "(68)-(70), 002", "next state"))

@@ -23152,7 +23152,7 @@ CASADI_SYMBOL_EXPORT int panda_parallel_parallel_passivity_safe_work_bytes(casad
   return 0;
 }
 
-/* panda_parallel_parallel_pid:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,d_N,theta_hat[28])->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[3],u[3],x[3],delta_f[3],pivot_ratio) */
+/* panda_parallel_parallel_pid:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,k_N,theta_hat[28])->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[3],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -25845,7 +25845,7 @@ CASADI_SYMBOL_EXPORT const char* panda_parallel_parallel_pid_name_in(casadi_int 
     case 8: return "k_D";
     case 9: return "k_F";
     case 10: return "k_I";
-    case 11: return "d_N";
+    case 11: return "k_N";
     case 12: return "theta_hat";
     default: return 0;
   }
@@ -26285,7 +26285,7 @@ CASADI_SYMBOL_EXPORT int panda_parallel_parallel_pid_safe_work_bytes(casadi_int 
   return 0;
 }
 
-/* panda_parallel_parallel_pid_adaptive_gravity:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[31],dt,k_P,k_D,k_F,k_I,d_N,nu,delta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[31],u[3],x[3],delta_f[3],pivot_ratio) */
+/* panda_parallel_parallel_pid_adaptive_gravity:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[31],dt,k_P,k_D,k_F,k_I,k_N,nu,delta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[31],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -30112,7 +30112,7 @@ CASADI_SYMBOL_EXPORT const char* panda_parallel_parallel_pid_adaptive_gravity_na
     case 8: return "k_D";
     case 9: return "k_F";
     case 10: return "k_I";
-    case 11: return "d_N";
+    case 11: return "k_N";
     case 12: return "nu";
     case 13: return "delta";
     default: return 0;
@@ -30554,7 +30554,7 @@ CASADI_SYMBOL_EXPORT int panda_parallel_parallel_pid_adaptive_gravity_safe_work_
   return 0;
 }
 
-/* panda_parallel_parallel_output_feedback:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[16],dt,k_P,k_D,k_F,k_I,d_N,alpha,beta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[16],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,gain_margin) */
+/* panda_parallel_parallel_output_feedback:(q[7],q_dot[7],x_d[3],f_d[3],f_meas[3],z[16],dt,k_P,k_D,k_F,k_I,k_N,alpha,beta)->(tau[7],tau_unsaturated[7],tau_safe[7],z_next[16],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,gain_margin) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
@@ -32734,7 +32734,7 @@ CASADI_SYMBOL_EXPORT const char* panda_parallel_parallel_output_feedback_name_in
     case 8: return "k_D";
     case 9: return "k_F";
     case 10: return "k_I";
-    case 11: return "d_N";
+    case 11: return "k_N";
     case 12: return "alpha";
     case 13: return "beta";
     default: return 0;
@@ -34094,8 +34094,8 @@ int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, p
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_pid_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->d_N, 1) || !panda_parallel_finite(in->theta_hat, 28)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->d_N, 1) || panda_parallel_tiny(in->theta_hat, 28)) {  /* read as 0 */
+  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1) || !panda_parallel_finite(in->theta_hat, 28)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1) || panda_parallel_tiny(in->theta_hat, 28)) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34108,7 +34108,7 @@ int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, p
     panda_parallel_flush(work->flushed.k_D, 1);
     panda_parallel_flush(work->flushed.k_F, 1);
     panda_parallel_flush(work->flushed.k_I, 1);
-    panda_parallel_flush(work->flushed.d_N, 1);
+    panda_parallel_flush(work->flushed.k_N, 1);
     panda_parallel_flush(work->flushed.theta_hat, 28);
     in = &work->flushed;
   }
@@ -34117,7 +34117,7 @@ int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, p
   if (!panda_parallel_positive(in->k_D, 1)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_F, 1)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_I, 1)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
-  if (!panda_parallel_positive(in->d_N, 1)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
+  if (!panda_parallel_positive(in->k_N, 1)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
   work->arg[1] = in->q_dot;
   work->arg[2] = in->x_d;
@@ -34129,7 +34129,7 @@ int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, p
   work->arg[8] = in->k_D;
   work->arg[9] = in->k_F;
   work->arg[10] = in->k_I;
-  work->arg[11] = in->d_N;
+  work->arg[11] = in->k_N;
   work->arg[12] = in->theta_hat;
   work->res[0] = out->tau;
   work->res[1] = out->tau_unsaturated;
@@ -34233,8 +34233,8 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_paral
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_pid_adaptive_gravity_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 31) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->d_N, 1) || !panda_parallel_finite(in->nu, 1) || !panda_parallel_finite(in->delta, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 31) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->d_N, 1) || panda_parallel_tiny(in->nu, 1) || panda_parallel_tiny(in->delta, 1)) {  /* read as 0 */
+  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 31) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1) || !panda_parallel_finite(in->nu, 1) || !panda_parallel_finite(in->delta, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 31) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1) || panda_parallel_tiny(in->nu, 1) || panda_parallel_tiny(in->delta, 1)) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34247,7 +34247,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_paral
     panda_parallel_flush(work->flushed.k_D, 1);
     panda_parallel_flush(work->flushed.k_F, 1);
     panda_parallel_flush(work->flushed.k_I, 1);
-    panda_parallel_flush(work->flushed.d_N, 1);
+    panda_parallel_flush(work->flushed.k_N, 1);
     panda_parallel_flush(work->flushed.nu, 1);
     panda_parallel_flush(work->flushed.delta, 1);
     in = &work->flushed;
@@ -34257,7 +34257,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_paral
   if (!panda_parallel_positive(in->k_D, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_F, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_I, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
-  if (!panda_parallel_positive(in->d_N, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
+  if (!panda_parallel_positive(in->k_N, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->nu, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->delta, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
@@ -34271,7 +34271,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_paral
   work->arg[8] = in->k_D;
   work->arg[9] = in->k_F;
   work->arg[10] = in->k_I;
-  work->arg[11] = in->d_N;
+  work->arg[11] = in->k_N;
   work->arg[12] = in->nu;
   work->arg[13] = in->delta;
   work->res[0] = out->tau;
@@ -34379,8 +34379,8 @@ int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_o
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_output_feedback_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 16) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->d_N, 1) || !panda_parallel_finite(in->alpha, 1) || !panda_parallel_finite(in->beta, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 16) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->d_N, 1) || panda_parallel_tiny(in->alpha, 1) || panda_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 16) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1) || !panda_parallel_finite(in->alpha, 1) || !panda_parallel_finite(in->beta, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 16) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1) || panda_parallel_tiny(in->alpha, 1) || panda_parallel_tiny(in->beta, 1)) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34393,7 +34393,7 @@ int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_o
     panda_parallel_flush(work->flushed.k_D, 1);
     panda_parallel_flush(work->flushed.k_F, 1);
     panda_parallel_flush(work->flushed.k_I, 1);
-    panda_parallel_flush(work->flushed.d_N, 1);
+    panda_parallel_flush(work->flushed.k_N, 1);
     panda_parallel_flush(work->flushed.alpha, 1);
     panda_parallel_flush(work->flushed.beta, 1);
     in = &work->flushed;
@@ -34403,7 +34403,7 @@ int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_o
   if (!panda_parallel_positive(in->k_D, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_F, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->k_I, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
-  if (!panda_parallel_positive(in->d_N, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
+  if (!panda_parallel_positive(in->k_N, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->alpha, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   if (!panda_parallel_positive(in->beta, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);
   work->arg[0] = in->q;
@@ -34417,7 +34417,7 @@ int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_o
   work->arg[8] = in->k_D;
   work->arg[9] = in->k_F;
   work->arg[10] = in->k_I;
-  work->arg[11] = in->d_N;
+  work->arg[11] = in->k_N;
   work->arg[12] = in->alpha;
   work->arg[13] = in->beta;
   work->res[0] = out->tau;

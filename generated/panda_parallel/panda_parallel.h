@@ -642,7 +642,7 @@ int panda_parallel_parallel_passivity_eval_batch(long n, const panda_parallel_pa
 /* sizeof of panda_parallel_parallel_passivity_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_parallel_parallel_passivity_sizeof(int which);
 
-/* ==== panda_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, d_N, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
+/* ==== panda_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 168 bytes.
  *
  * Inputs:
@@ -673,8 +673,8 @@ size_t panda_parallel_parallel_passivity_sizeof(int which);
  *   k_I[1] force integral gain (scalar, > 0)
  *       unit 1/s; symbol k_I; (48), 002
  *       checked: positive
- *   d_N[1] null-space damping of the self-motion (nv > 3) (scalar, > 0)
- *       unit N m s/rad; symbol d_N; tau_N = -d_N N^T N q_dot
+ *   k_N[1] null-space damping of the self-motion (nv > 3) (scalar, > 0)
+ *       unit N m s/rad; symbol k_N; tau_N = -k_N N^T N q_dot
  *       checked: positive
  *   theta_hat[28] gravity parameters, per body: m, m c_x, m c_y, m c_z (joint frame, pinocchio toDynamicParameters()[:4]); the model's values give g_hat = g
  *       unit kg, kg m per entry; frame: m c in each body's joint frame; symbol theta_hat; g = G theta, (13), 002
@@ -711,7 +711,7 @@ size_t panda_parallel_parallel_passivity_sizeof(int which);
 #define PANDA_PARALLEL_PARALLEL_PID_IN_K_D_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_IN_K_F_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_IN_K_I_LEN 1
-#define PANDA_PARALLEL_PARALLEL_PID_IN_D_N_LEN 1
+#define PANDA_PARALLEL_PARALLEL_PID_IN_K_N_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_IN_THETA_HAT_LEN 28
 #define PANDA_PARALLEL_PARALLEL_PID_OUT_TAU_LEN 7
 #define PANDA_PARALLEL_PARALLEL_PID_OUT_TAU_UNSATURATED_LEN 7
@@ -733,7 +733,7 @@ typedef struct {
   casadi_real k_D[PANDA_PARALLEL_PARALLEL_PID_IN_K_D_LEN];
   casadi_real k_F[PANDA_PARALLEL_PARALLEL_PID_IN_K_F_LEN];
   casadi_real k_I[PANDA_PARALLEL_PARALLEL_PID_IN_K_I_LEN];
-  casadi_real d_N[PANDA_PARALLEL_PARALLEL_PID_IN_D_N_LEN];
+  casadi_real k_N[PANDA_PARALLEL_PARALLEL_PID_IN_K_N_LEN];
   casadi_real theta_hat[PANDA_PARALLEL_PARALLEL_PID_IN_THETA_HAT_LEN];
 } panda_parallel_parallel_pid_in;
 typedef struct {
@@ -768,7 +768,7 @@ int panda_parallel_parallel_pid_eval_batch(long n, const panda_parallel_parallel
 /* sizeof of panda_parallel_parallel_pid_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_parallel_parallel_pid_sizeof(int which);
 
-/* ==== panda_parallel_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, d_N, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
+/* ==== panda_parallel_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 168 bytes.
  *
  * Inputs:
@@ -799,8 +799,8 @@ size_t panda_parallel_parallel_pid_sizeof(int which);
  *   k_I[1] force integral gain (scalar, > 0)
  *       unit 1/s; symbol k_I; (48), 002
  *       checked: positive
- *   d_N[1] null-space damping of the self-motion (nv > 3) (scalar, > 0)
- *       unit N m s/rad; symbol d_N; tau_N = -d_N N^T N q_dot
+ *   k_N[1] null-space damping of the self-motion (nv > 3) (scalar, > 0)
+ *       unit N m s/rad; symbol k_N; tau_N = -k_N N^T N q_dot
  *       checked: positive
  *   nu[1] inverse adaptation gain (scalar, > 0)
  *       unit N m/kg^2 (mass entries); symbol nu; (66), 002
@@ -841,7 +841,7 @@ size_t panda_parallel_parallel_pid_sizeof(int which);
 #define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_D_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_F_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_I_LEN 1
-#define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_D_N_LEN 1
+#define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_N_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_NU_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_DELTA_LEN 1
 #define PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_TAU_LEN 7
@@ -864,7 +864,7 @@ typedef struct {
   casadi_real k_D[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_D_LEN];
   casadi_real k_F[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_F_LEN];
   casadi_real k_I[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_I_LEN];
-  casadi_real d_N[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_D_N_LEN];
+  casadi_real k_N[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_K_N_LEN];
   casadi_real nu[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_NU_LEN];
   casadi_real delta[PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_IN_DELTA_LEN];
 } panda_parallel_parallel_pid_adaptive_gravity_in;
@@ -900,7 +900,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval_batch(long n, const panda_
 /* sizeof of panda_parallel_parallel_pid_adaptive_gravity_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 
-/* ==== panda_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, d_N, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
+/* ==== panda_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
  * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 200 bytes.
  *
  * Inputs:
@@ -931,8 +931,8 @@ size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
  *   k_I[1] force integral gain (scalar, > 0)
  *       unit 1/s; symbol k_I; (48), 002
  *       checked: positive
- *   d_N[1] null-space damping of the self-motion (nv > 3) (scalar, > 0)
- *       unit N m s/rad; symbol d_N; tau_N = -d_N N^T N q_dot
+ *   k_N[1] null-space damping of the self-motion (nv > 3) (scalar, > 0)
+ *       unit N m s/rad; symbol k_N; tau_N = -k_N N^T N q_dot
  *       checked: positive
  *   alpha[1] filter pole (scalar, > 0)
  *       unit 1/s; symbol alpha; (68), (70), 002
@@ -980,7 +980,7 @@ size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 #define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_D_LEN 1
 #define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_F_LEN 1
 #define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_I_LEN 1
-#define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_D_N_LEN 1
+#define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_N_LEN 1
 #define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_ALPHA_LEN 1
 #define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_BETA_LEN 1
 #define PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_OUT_TAU_LEN 7
@@ -1006,7 +1006,7 @@ typedef struct {
   casadi_real k_D[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_D_LEN];
   casadi_real k_F[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_F_LEN];
   casadi_real k_I[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_I_LEN];
-  casadi_real d_N[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_D_N_LEN];
+  casadi_real k_N[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_K_N_LEN];
   casadi_real alpha[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_ALPHA_LEN];
   casadi_real beta[PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_IN_BETA_LEN];
 } panda_parallel_parallel_output_feedback_in;
