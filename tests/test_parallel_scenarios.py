@@ -9,6 +9,7 @@ seconds each (UR5 with its wrist locked unless a test says Panda)."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from hybridgen.runtime.scenarios import parallel as P
@@ -199,10 +200,15 @@ def test_erratum_sign_of_delta_in_42(ur5):
     plane = P.plane_at(ur5, P.TILTED, 1e4)
     reference = L.constant(P.set_point(plane))
     good = P.scenario("passivity", ur5, plane, reference, 2.5)
-    printed = P.scenario("passivity", ur5, plane, reference, 1.5, lambda_1=-10.0,
-                         lambda_2=-0.01)
+    printed = P.scenario("passivity", ur5, plane, reference, 1.5, source="reference",
+                         lambda_1=-10.0, lambda_2=-0.01)
     assert good.diverged_at is None and P.figures(good)["delta_f"] < 0.2
     assert printed.diverged_at is not None and printed.diverged_at < 1.5
+    # the generated law refuses the negated gains (its positive checks): tau_safe every tick
+    refused = P.generated_law("passivity", ur5, reference, plane.n, lambda_1=-10.0,
+                              lambda_2=-0.01)
+    r = P.run(ur5, plane, refused, reference, 0.1)
+    assert refused.refused == len(r.t) and r.diverged_at is None
 
 
 def test_erratum_phi_0_in_71_and_the_sign_in_73(ur5):
@@ -335,8 +341,8 @@ def test_V_prime_decreases_along_the_output_feedback_run(ur5):
 def test_unknown_payload_moves_the_pid_equilibrium_to_64(ur5_payload):
     """0.5 kg the law does not know: (48) reaches (64) (measured 7e-8 m after 4 s), 1.7 mm
     from (44) in the plane while the normal components coincide, and f_e = f_d (65); the
-    adaptive gravity law (66) reaches (44) instead (7e-7 m) and its mass estimate the true
-    one (1e-3 relative)."""
+    adaptive gravity law (66) reaches (44) instead (7e-7 m) with its gravity torque estimate
+    equal to the plant's at rest (1e-3 of the payload's torque)."""
     a = ur5_payload
     plane = P.plane_at(a, P.TILTED, 1e4)
     x_d = P.set_point(plane)
@@ -347,9 +353,20 @@ def test_unknown_payload_moves_the_pid_equilibrium_to_64(ur5_payload):
     assert P.figures(pid)["delta_f"] <= 0.01
     adaptive = P.scenario("pid_adaptive_gravity", a, plane, L.constant(x_d), 4.0)
     assert np.linalg.norm(adaptive.x[-1] - x44) <= 2e-5
-    body = P.laws.Kinematics(a.robot.model, a.frame).body
-    mass = a.plant_robot.model.inertias[body].mass
-    assert abs(adaptive.z[-1, 3] - mass) <= 1e-3 * mass
+    # the generated (66) adapts every body's theta (4 per body): at rest it needs only the
+    # gravity torque right, g_hat(q) = G(q) theta_hat = g(q) (m = n: J_A invertible), not the
+    # mass itself, which it leaves short without excitation
+    q = adaptive.q[-1]
+    model = a.robot.model
+    Y = pin.computeJointTorqueRegressor(model, model.createData(), q, np.zeros(3), np.zeros(3))
+    G = np.hstack([Y[:, 10 * i:10 * i + 4] for i in range(model.nv)])
+    g_true = pin.computeGeneralizedGravity(a.plant_robot.model, a.plant_robot.model.createData(),
+                                           q)
+    g_model = pin.computeGeneralizedGravity(model, model.createData(), q)
+    g_hat = G @ adaptive.z[-1, 3:]
+    assert np.linalg.norm(g_hat - g_true) <= 1e-3 * np.linalg.norm(g_true - g_model)
+    estimate = P.payload_mass_estimate(adaptive, "pid_adaptive_gravity", a)
+    assert estimate[-1] > estimate[0]  # the tool body's mass estimate moves towards the truth
 
 
 def test_adaptive_passivity_with_an_unknown_payload(ur5_payload):
@@ -363,7 +380,8 @@ def test_adaptive_passivity_with_an_unknown_payload(ur5_payload):
     body = P.laws.Kinematics(a.robot.model, a.frame).body
     mass = a.plant_robot.model.inertias[body].mass
     assert P.figures(r)["tangent_error"] <= 0.25 * plain["tangent_error"]
-    assert abs(r.z[-1, 3] - mass) <= 0.02 * mass < abs(r.z[0, 3] - mass)
+    estimate = P.payload_mass_estimate(r, "passivity_adaptive", a)
+    assert abs(estimate[-1] - mass) <= 0.02 * mass < abs(estimate[0] - mass)
 
 
 # --- gain regions: just inside converges, just outside diverges --------------------------------
@@ -429,3 +447,20 @@ def test_x_d_off_the_plane_force_dominance_brings_the_contact_back(ur5, law, t_b
     loss = P.contact_loss(r)
     assert loss["gap"] > 0.01 and loss["t_back"] <= t_back
     assert P.figures(r)["delta_f"] <= 0.05
+
+
+# --- the generated controllers against the reference laws ------------------------------------
+
+
+@pytest.mark.parametrize("law", ["inverse_dynamics", "passivity", "pid"])
+def test_generated_laws_follow_the_reference_laws_on_the_ur5(ur5, law):
+    """The scenarios run the generated C (generated/ur5_parallel); on the UR5 (m = n, no
+    adaptation, Euler state updates in both) its closed loop is the numpy reference law's to
+    rounding: the task point of the two runs agrees to 1e-12 m over 1 s."""
+    plane = P.plane_at(ur5, P.TILTED, 1e4)
+    reference = (P.circle(plane) if law != "pid" else L.constant(P.set_point(plane)))
+    gen = P.scenario(law, ur5, plane, reference, 1.0)
+    ref = P.scenario(law, ur5, plane, reference, 1.0, source="reference")
+    assert gen.diverged_at is None and ref.diverged_at is None
+    assert np.abs(gen.x - ref.x).max() <= 1e-12
+    assert np.abs(gen.tau - ref.tau).max() <= 1e-9 * np.abs(ref.tau).max()

@@ -3,8 +3,10 @@ pressing a frictionless compliant plane (``PlanePlant``), at 1 kHz (torque held 
 the plant integrated by RK4 on ``substeps`` sub-steps).
 
 A controller is any object with ``tick(t, q, q_dot, f_meas) -> tau`` that keeps its state
-(optionally ``start(q, q_dot, f_meas)`` to set z(0) from the first measurement): the reference
-laws of ``parallel_laws`` now, the generated C wrapped the same way at the merge. ``f_meas`` is
+(optionally ``start(q, q_dot, f_meas)`` to set z(0) from the first measurement): the
+generated C (``parallel_generated``: generated/ur5_parallel, generated/panda_parallel) by
+default, or the numpy reference laws of ``parallel_laws`` (the test oracle; the gain-region
+runs, whose outside gains the generated laws refuse). ``f_meas`` is
 the force the environment exerts on the robot at the task point, world frame, read at the tick.
 
 Robots: the UR5 with its wrist locked (m = n = 3, frame tool0) and the Panda with its fingers
@@ -27,6 +29,7 @@ import pinocchio as pin
 
 from ...derive.models import Payload, Robot, example_robot_urdf, load_urdf
 from ..simulation import CompliantPlane, PlanePlant, State, rk4_step
+from . import parallel_generated as generated
 from . import parallel_laws as laws
 
 DT = 1e-3
@@ -260,11 +263,49 @@ def with_force(controller: laws.ParallelController, n: np.ndarray
     return controller
 
 
+GAINS = {"inverse_dynamics": ID_GAINS, "passivity": PASSIVITY_GAINS,
+         "passivity_adaptive": PASSIVITY_GAINS, "pid": PID_GAINS,
+         "pid_adaptive_gravity": PID_GAINS, "output_feedback": OF_GAINS}
+
+
+def generated_law(law: str, a: Arm, reference: laws.Reference, n: np.ndarray,
+                  **overrides: float) -> generated.GeneratedLaw:
+    """The generated C of ``law`` (generated/<arm>_parallel) with the module's gains
+    (``overrides`` replace some) and f_d = F_D n."""
+    return generated.make_generated(law, a, reference, F_D * np.asarray(n, dtype=float),
+                                    {**GAINS[law], **overrides}, DT, gamma=GAMMA,
+                                    nu_delta=(NU, DELTA))
+
+
+def has_generated(law: str, a: Arm) -> bool:
+    """Whether the arm's generated task has ``law`` (the adaptive (41) needs m = n: not the
+    Panda)."""
+    return generated.FUNCTIONS[law] in generated.module(a.name)
+
+
 def scenario(law: str, a: Arm, plane: CompliantPlane, reference: laws.Reference,
-             duration: float, **overrides: float) -> Run:
-    """``law`` with f_d = 10 N along the plane's n (the planner's normal), closed on ``plane``."""
-    controller = with_force(make_law(law, a, reference, **overrides), plane.n)
+             duration: float, source: str = "generated", **overrides: float) -> Run:
+    """``law`` with f_d = 10 N along the plane's n (the planner's normal), closed on ``plane``:
+    the generated C (``source="generated"``, where the arm's task has it) or the numpy
+    reference law (``"reference"``)."""
+    if source == "generated" and has_generated(law, a):
+        controller: laws.ParallelController = generated_law(law, a, reference, plane.n,
+                                                            **overrides)
+    elif source in ("generated", "reference"):
+        controller = with_force(make_law(law, a, reference, **overrides), plane.n)
+    else:
+        raise ValueError(f"source must be 'generated' or 'reference', got {source!r}")
     return run(a, plane, controller, reference, duration)
+
+
+def payload_mass_estimate(r: Run, law: str, a: Arm) -> np.ndarray:
+    """The estimated mass of the body carrying the task frame along an adaptive run (kg): the
+    generated laws hold every body's parameters in z (10 per body for (41), 4 for (66)), the
+    reference laws that body's only."""
+    per_body = 10 if law == "passivity_adaptive" else 4
+    bodies = a.robot.model.njoints - 1
+    full = 3 + per_body * bodies
+    return r.z[:, 3 + per_body * (bodies - 1)] if r.z.shape[1] == full else r.z[:, 3]
 
 
 # --- what the runs show -----------------------------------------------------------------------
@@ -457,6 +498,7 @@ class RegionRun:
     growth: float
     diverged_at: float | None
     run: Run = field(repr=False)
+    generated_accepted: bool = True  # the generated law's verdict on these gains
 
     @property
     def measured_stable(self) -> bool:
@@ -475,10 +517,24 @@ def growth(r: Run) -> float:
 def region_run(law: str, a: Arm, plane: CompliantPlane, overrides: dict[str, float],
                predicted_stable: bool, duration: float = 3.0) -> RegionRun:
     """Regulation to ``set_point`` on ``plane`` (bilateral, as the analysis assumes) with the
-    gains of ``law`` changed by ``overrides``."""
+    gains of ``law`` changed by ``overrides``, by the reference law (the generated one refuses
+    gains outside its checked region: ``generated_accepts``)."""
     reference = laws.constant(set_point(plane))
-    r = scenario(law, a, plane, reference, duration, **overrides)
-    return RegionRun(law, overrides, predicted_stable, growth(r), r.diverged_at, r)
+    r = scenario(law, a, plane, reference, duration, source="reference", **overrides)
+    return RegionRun(law, overrides, predicted_stable, growth(r), r.diverged_at, r,
+                     generated_accepts(law, a, plane, overrides) if has_generated(law, a)
+                     else True)
+
+
+def generated_accepts(law: str, a: Arm, plane: CompliantPlane,
+                      overrides: dict[str, float]) -> bool:
+    """Whether the generated ``law`` accepts these gains (one call at rest at q0: status >= 0;
+    INVALID_INPUT where a gain is outside the region it checks)."""
+    reference = laws.constant(set_point(plane))
+    controller = generated_law(law, a, reference, plane.n, **overrides)
+    controller.start(a.q0, np.zeros(a.robot.nv), np.zeros(3))
+    controller.tick(0.0, a.q0, np.zeros(a.robot.nv), np.zeros(3))
+    return controller.refused == 0
 
 
 def pid_matrix(a: Arm, plane: CompliantPlane) -> Callable[[dict[str, float]], np.ndarray]:
@@ -725,14 +781,19 @@ def demo(out: Any) -> dict[str, float]:
           f"{np.linalg.norm(x64 - x44):.2e} m (normal part {abs((x64 - x44) @ plane.n):.0e}); "
           f"|Delta f_n| {figures(pid)['delta_f']:.1e} N after 5 s")
     print(f"002 payload (pid_adaptive_gravity): |x - (44)| "
-          f"{np.linalg.norm(adaptive.x[-1] - x44):.1e} m; mass estimate {adaptive.z[-1, 3]:.4f} "
-          f"kg (true {mass:.4f}, model {adaptive.z[0, 3]:.4f})")
+          f"{np.linalg.norm(adaptive.x[-1] - x44):.1e} m; mass estimate "
+          f"{payload_mass_estimate(adaptive, 'pid_adaptive_gravity', loaded)[-1]:.4f} "
+          f"kg (true {mass:.4f}, model "
+          f"{payload_mass_estimate(adaptive, 'pid_adaptive_gravity', loaded)[0]:.4f})")
     print(f"002 payload (passivity): in-plane error {figures(plain)['tangent_error']:.2e} m "
           f"without adaptation, {figures(adaptive_p)['tangent_error']:.2e} m with (41); "
           f"|Delta f_n| {figures(plain)['delta_f']:.2f} N, {figures(adaptive_p)['delta_f']:.2f} N;"
-          f" mass estimate {adaptive_p.z[-1, 3]:.4f} kg")
+          f" mass estimate "
+          f"{payload_mass_estimate(adaptive_p, 'passivity_adaptive', loaded)[-1]:.4f} kg")
     print("002 payload -> " + str(plots.plot_adaptive_002(
-        pid, adaptive, x64, x44, plain, adaptive_p, mass, out / "adaptive_002.png")))
+        pid, adaptive, x64, x44, plain, adaptive_p, mass, out / "adaptive_002.png",
+        payload_mass_estimate(adaptive, "pid_adaptive_gravity", loaded),
+        payload_mass_estimate(adaptive_p, "passivity_adaptive", loaded))))
 
     panels, region_runs = gain_regions(ur5, plane_at(ur5, TILTED, 1e4, bilateral=True))
     for rr in region_runs:
@@ -740,7 +801,9 @@ def demo(out: Any) -> dict[str, float]:
         print(f"002 gain region ({rr.law}, {gains}): predicted "
               f"{'stable' if rr.predicted_stable else 'unstable'}, measured "
               f"{'converged' if rr.measured_stable else 'diverged'} (growth {rr.growth:.2e}"
-              + (f", stopped at {rr.diverged_at:.3f} s)" if rr.diverged_at is not None else ")"))
+              + (f", stopped at {rr.diverged_at:.3f} s)" if rr.diverged_at is not None else ")")
+              + f"; the generated law {'accepts' if rr.generated_accepted else 'refuses'} "
+                "these gains")
     fig["region_agreement"] = float(all(rr.predicted_stable == rr.measured_stable
                                         for rr in region_runs))
     print(f"002 gain regions -> {plots.plot_gain_regions_002(panels, out / 'gains_002.png')}")

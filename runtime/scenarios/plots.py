@@ -455,7 +455,8 @@ def plot_gain_regions_002(panels: list[dict[str, Any]], path: str | Path) -> Pat
 
 def plot_adaptive_002(pid: Any, adaptive: Any, x64: np.ndarray, x44: np.ndarray,
                       passivity: Any, passivity_adaptive: Any, mass: float,
-                      path: str | Path) -> Path:
+                      path: str | Path, mass_pid: np.ndarray, mass_passivity: np.ndarray
+                      ) -> Path:
     """The unknown 0.5 kg payload: PID reaching (64) and the adaptive gravity law (66)
     reaching (44), the tracking error with and without (41), and the mass estimates."""
     plt = pyplot()
@@ -470,8 +471,8 @@ def plot_adaptive_002(pid: Any, adaptive: Any, x64: np.ndarray, x44: np.ndarray,
     ax.set_ylabel("distance to the equilibrium [m]")
     ax.set_title(f"{_PAPER_002}: imperfect gravity (62)-(65) and adaptation (66)", fontsize=10)
     ax = axes[0, 1]
-    ax.plot(adaptive.t, adaptive.z[:, 3], lw=1.2, label="θ̂_m of (66) (PID)")
-    ax.plot(passivity_adaptive.t, passivity_adaptive.z[:, 3], lw=1.2,
+    ax.plot(adaptive.t, mass_pid, lw=1.2, label="θ̂_m of (66) (PID)")
+    ax.plot(passivity_adaptive.t, mass_passivity, lw=1.2,
             label="π̂_m of (41) (passivity, circle)")
     ax.axhline(mass, color="k", ls="--", lw=1, label=f"true mass of the tool body {mass:.3f} kg")
     ax.set_ylabel("mass estimate of the tool body [kg]")
