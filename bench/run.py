@@ -43,6 +43,9 @@ from hybridgen.runtime import load
 from hybridgen.runtime.core.build import CFLAGS, compiler
 from hybridgen.runtime.core.module import GeneratedFunction, InputError, StatusError
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+import fuzz  # noqa: E402  (tests/fuzz.py: the preconditions valid inputs must meet)
+
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "bench"
 POOL_SIZE = 256
@@ -84,7 +87,7 @@ def draw_inputs(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generato
         else:
             value = rng.standard_normal(port.shape)
         values[port.name] = np.asarray(value, dtype=float).reshape(port.shape)
-    return values
+    return fuzz.satisfy_preconditions(fn.name, values, rng)  # N^T T = 0, gain regions, ...
 
 
 def input_pool(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generator,
