@@ -100,7 +100,9 @@ def test_compiled_call_path_is_used_and_equals_the_python_path(modules):
                                              "q_dot": rng.standard_normal(14)[::2]})]
     rod = load(ROOT / "generated" / "panda_rod")["projections"]
     A, B = rng.standard_normal((2, 6, 6))
-    cases.append((rod, {"N": rng.standard_normal((2, 6)).T, "T": rng.standard_normal((6, 4)),
+    N = rng.standard_normal((2, 6)).T
+    T = np.linalg.svd(N.T)[2][2:].T  # N^T T = 0, the projections' precondition
+    cases.append((rod, {"N": N, "T": T[:, ::-1],  # a strided view
                         "A": A @ A.T + np.eye(6), "B": np.asfortranarray(B @ B.T + np.eye(6))}))
     for fn, inputs in cases:
         fast, slow = fn(**inputs), fn._call(**inputs)
