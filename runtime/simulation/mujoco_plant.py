@@ -1,0 +1,306 @@
+"""MuJoCo as an independent plant: the task's URDF through MuJoCo's own importer, a table
+under the tool, soft contact with friction (issue 14).
+
+The robot is the same URDF the task's Pinocchio model comes from, read by MuJoCo's URDF
+importer (``mujoco.MjSpec.from_string``) after three edits of the text only: visual and
+collision meshes dropped (the one contact is the tool's pad), ``<dynamics>`` (joint damping and
+friction, which the Pinocchio model has not) dropped, and each locked joint turned into a fixed
+joint at its lock position (its origin composed with the joint's motion). Joints are mapped by
+name to the Pinocchio model's (``idx_q``, ``idx_v``; a continuous joint's (cos, sin) to one
+hinge angle). Joint torques go to ``qfrc_applied``, held over the control tick while MuJoCo
+steps ``substeps`` times (1 kHz tick, 0.5 ms steps by default).
+
+The scene (``Table``): a 4 x 4 cm box pad (``pad_half``) fixed to the operational frame, its
+contact face through the frame's origin, normal along the frame's axis ``normal_axis`` (the
+tool's z), and a box table whose top face is that plane moved ``gap`` along the normal at the
+start configuration; Coulomb friction ``mu`` (condim 3, condim 1 at mu = 0), MuJoCo's default
+soft contact (solref 0.02 s, damping ratio 1) or ``stiff`` (solref 0.002 s).
+
+Measured wrench (``MujocoPlant.wrench``), the convention of ``contact.py``'s f_c: the wrench
+the robot (the pad) applies to the table, the sum over the pad-table contacts of
+mj_contactForce's force (MuJoCo: the force on geom2 from geom1, along the contact frame's
+rows), LOCAL_WORLD_ALIGNED at the operational frame's origin, linear first (N, N m).
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from .integrator import State
+
+DEFAULT_SOLREF = (0.02, 1.0)  # MuJoCo's default: time constant (s), damping ratio
+STIFF_SOLREF = (0.002, 1.0)  # >= 2 steps of 0.5 ms
+
+
+@dataclass(frozen=True)
+class Table:
+    """A box table under a box pad on the tool: friction coefficient ``mu`` (-), ``stiff``
+    contact (solref 2 ms instead of MuJoCo's 20 ms), pad half sizes ``pad_half`` (m, in the
+    face's plane) and ``pad_thickness`` (m), the table's top ``gap`` (m) from the pad's face
+    along the normal at the start; ``payload`` (kg) an extra point mass at the operational
+    frame that the controller does not model."""
+
+    mu: float = 1.0
+    stiff: bool = False
+    pad_half: float = 0.02
+    pad_thickness: float = 0.005
+    gap: float = 0.0
+    payload: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("mu", "pad_half", "pad_thickness", "payload"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value >= (0.0 if name in ("mu", "payload") else 1e-4)):
+                raise ValueError(f"Table.{name} must be finite and "
+                                 f"{'>= 0' if name in ('mu', 'payload') else '>= 1e-4 m'}, "
+                                 f"got {value}")
+        if not np.isfinite(self.gap):
+            raise ValueError(f"Table.gap must be finite, got {self.gap}")
+
+    @property
+    def solref(self) -> tuple[float, float]:
+        return STIFF_SOLREF if self.stiff else DEFAULT_SOLREF
+
+
+def _origin(element: ET.Element) -> pin.SE3:
+    o = element.find("origin")
+    xyz = np.array([float(v) for v in (o.get("xyz", "0 0 0") if o is not None
+                                       else "0 0 0").split()])
+    rpy = np.array([float(v) for v in (o.get("rpy", "0 0 0") if o is not None
+                                       else "0 0 0").split()])
+    return pin.SE3(pin.rpy.rpyToMatrix(rpy), xyz)
+
+
+def _lock(joint: ET.Element, position: np.ndarray) -> None:
+    """Turn a revolute, continuous or prismatic URDF joint into a fixed one at ``position``."""
+    kind = joint.get("type")
+    axis_el = joint.find("axis")
+    axis = np.array([float(v) for v in (axis_el.get("xyz", "1 0 0") if axis_el is not None
+                                        else "1 0 0").split()])
+    axis /= np.linalg.norm(axis)
+    value = float(position[0]) if position.size == 1 else float(np.arctan2(position[1],
+                                                                           position[0]))
+    if kind == "prismatic":
+        motion = pin.SE3(np.eye(3), axis * value)
+    elif kind in ("revolute", "continuous"):
+        motion = pin.SE3(pin.exp3(axis * value), np.zeros(3))
+    else:
+        raise ValueError(f"cannot lock URDF joint '{joint.get('name')}' of type {kind}")
+    placement = _origin(joint) * motion
+    for tag in ("origin", "axis", "limit", "mimic", "dynamics", "safety_controller",
+                "calibration"):
+        for child in joint.findall(tag):
+            joint.remove(child)
+    ET.SubElement(joint, "origin", {
+        "xyz": " ".join(repr(float(v)) for v in placement.translation),
+        "rpy": " ".join(repr(float(v)) for v in pin.rpy.matrixToRpy(placement.rotation))})
+    joint.set("type", "fixed")
+
+
+def robot_urdf(urdf: str | Path, locked: Mapping[str, Sequence[float] | np.ndarray]) -> str:
+    """The URDF text MuJoCo reads: no meshes, no joint damping or friction, locked joints fixed
+    at their positions (``locked``: joint name -> its Pinocchio configuration, nq_j values), and
+    a <mujoco> compiler block that keeps fixed-joint links as bodies (the operational frame)."""
+    root = ET.fromstring(Path(urdf).read_text())
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for child in link.findall(tag):
+                link.remove(child)
+    for tag in ("transmission", "gazebo", "mujoco"):
+        for child in root.findall(tag):
+            root.remove(child)
+    joints = {j.get("name"): j for j in root.iter("joint")}
+    for name, position in locked.items():
+        if name not in joints:
+            raise ValueError(f"locked joint '{name}' is not in {Path(urdf).name}")
+        _lock(joints[name], np.atleast_1d(np.asarray(position, dtype=float)))
+    for joint in joints.values():
+        for child in joint.findall("dynamics") + joint.findall("mimic"):
+            joint.remove(child)
+    extension = ET.SubElement(root, "mujoco")
+    ET.SubElement(extension, "compiler", {"fusestatic": "false", "discardvisual": "true",
+                                          "inertiafromgeom": "false", "angle": "radian"})
+    return ET.tostring(root, encoding="unicode")
+
+
+def _principal_inertias(spec: mujoco.MjSpec) -> None:
+    """Each body's full inertia tensor (body axes, as the importer read it from the URDF) as
+    principal moments and axes from numpy's eigh instead of MuJoCo's compile-time iteration,
+    which leaves up to 5e-7 kg m^2 on the Panda's link 1 (M then differs from Pinocchio's by
+    3e-8; with eigh by 1e-15)."""
+    for body in spec.bodies:
+        full = np.asarray(body.fullinertia, dtype=float)
+        if not np.all(np.isfinite(full)):
+            continue
+        xx, yy, zz, xy, xz, yz = full
+        moments, axes = np.linalg.eigh(np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]))
+        if np.linalg.det(axes) < 0:
+            axes[:, 0] = -axes[:, 0]
+        quat = pin.Quaternion(axes)
+        body.inertia = list(np.maximum(moments, 0.0))
+        body.iquat = [quat.w, quat.x, quat.y, quat.z]
+        body.fullinertia = [np.nan] * 6
+
+
+class MujocoPlant:
+    """The robot of the Pinocchio ``model`` (its joints, by name) from ``urdf`` in MuJoCo, a
+    ``Table`` under its operational ``frame`` (pad normal: the frame's axis ``normal_axis``)
+    laid at the start configuration ``q0``; ``dt`` (s) the control tick, ``substeps`` MuJoCo
+    steps per tick (torque held)."""
+
+    def __init__(self, urdf: str | Path, model: pin.Model, frame: str,
+                 locked: Mapping[str, Sequence[float] | np.ndarray], table: Table | None,
+                 q0: np.ndarray, normal_axis: int = 2, dt: float = 1e-3, substeps: int = 2):
+        if dt <= 0 or substeps < 1:
+            raise ValueError(f"dt must be > 0 and substeps >= 1, got {dt}, {substeps}")
+        self.model, self.dt, self.substeps, self.table = model, dt, substeps, table
+        spec = mujoco.MjSpec.from_string(robot_urdf(urdf, locked))
+        spec.option.timestep = dt / substeps
+        _principal_inertias(spec)
+        body = spec.body(frame)
+        if body is None:
+            raise ValueError(f"frame '{frame}' is not a link of {Path(urdf).name}")
+        if table is not None and table.payload > 0:
+            body.mass = table.payload
+            body.inertia = [1e-6, 1e-6, 1e-6]
+            body.explicitinertial = True
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q0)
+        oMf = data.oMf[model.getFrameId(frame)]
+        self.frame = frame
+        if table is not None:
+            self._add_table(spec, body, table, oMf, normal_axis)
+        self.mj = spec.compile()
+        self.data = mujoco.MjData(self.mj)
+        self.body_id = self.mj.body(frame).id
+        self.joints = []  # (idx_q, nq, qposadr, idx_v, dofadr) per Pinocchio joint
+        for jid in range(1, model.njoints):
+            name = model.names[jid]
+            j = model.joints[jid]
+            mj_joint = self.mj.joint(name)
+            self.joints.append((j.idx_q, j.nq, int(mj_joint.qposadr[0]), j.idx_v,
+                                int(mj_joint.dofadr[0])))
+        if self.mj.nv != model.nv:
+            raise ValueError(f"MuJoCo has {self.mj.nv} degrees of freedom, the model {model.nv}:"
+                             " lock the same joints")
+        self.pad = self.mj.geom("hybridgen_pad").id if table is not None else -1
+        self.table_geom = self.mj.geom("hybridgen_table").id if table is not None else -1
+        self.set_state(State(q0, np.zeros(model.nv)))
+
+    @staticmethod
+    def _add_table(spec: mujoco.MjSpec, body: mujoco.MjsBody, table: Table, oMf: pin.SE3,
+                   normal_axis: int) -> None:
+        """The pad on the frame's body and the table in the world (module docstring)."""
+        n_local = np.eye(3)[normal_axis]
+        # pad: a box whose face at -n/2 thickness... its contact face is the plane through
+        # the frame origin normal to n, the box on the frame's side opposite n
+        R_pad = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n_local)
+        common = {"friction": [table.mu, 0.0, 0.0], "condim": 3 if table.mu > 0 else 1,
+                  "solref": list(table.solref)}
+        pad = body.add_geom()
+        pad.name = "hybridgen_pad"
+        pad.type = mujoco.mjtGeom.mjGEOM_BOX
+        pad.size = [table.pad_half, table.pad_half, table.pad_thickness / 2]
+        pad.pos = list(-n_local * table.pad_thickness / 2)
+        pad.quat = [R_pad.w, R_pad.x, R_pad.y, R_pad.z]
+        half_depth = 0.05
+        n_world = oMf.rotation @ n_local
+        top = oMf.translation + n_world * table.gap
+        R_table = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n_world)
+        geom = spec.worldbody.add_geom()
+        geom.name = "hybridgen_table"
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = [0.4, 0.4, half_depth]
+        geom.pos = list(top + n_world * half_depth)
+        geom.quat = [R_table.w, R_table.x, R_table.y, R_table.z]
+        for g in (pad, geom):
+            g.friction = common["friction"]
+            g.condim = common["condim"]
+            g.solref = common["solref"]
+
+    def set_state(self, x: State) -> None:
+        """qpos, qvel from the Pinocchio layout (continuous joints: atan2 of (cos, sin))."""
+        for idx_q, nq, qadr, idx_v, dadr in self.joints:
+            self.data.qpos[qadr] = (x.q[idx_q] if nq == 1
+                                    else np.arctan2(x.q[idx_q + 1], x.q[idx_q]))
+            self.data.qvel[dadr] = x.v[idx_v]
+        mujoco.mj_forward(self.mj, self.data)
+
+    def state(self) -> State:
+        """(q, v) in the Pinocchio layout."""
+        q, v = np.zeros(self.model.nq), np.zeros(self.model.nv)
+        for idx_q, nq, qadr, idx_v, dadr in self.joints:
+            angle = self.data.qpos[qadr]
+            q[idx_q:idx_q + nq] = angle if nq == 1 else (np.cos(angle), np.sin(angle))
+            v[idx_v] = self.data.qvel[dadr]
+        return State(q, v)
+
+    def step(self, tau: np.ndarray) -> None:
+        """One control tick: tau (nv, Pinocchio order) held over ``substeps`` MuJoCo steps."""
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.model.nv,) or not np.all(np.isfinite(tau)):
+            raise ValueError(f"invalid torque at t = {self.data.time:.4f}: {tau}")
+        for _, _, _, idx_v, dadr in self.joints:
+            self.data.qfrc_applied[dadr] = tau[idx_v]
+        for _ in range(self.substeps):
+            mujoco.mj_step(self.mj, self.data)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def _to_model(self, a: np.ndarray) -> np.ndarray:
+        """Reorder MuJoCo dof-indexed columns or entries into the model's v order."""
+        out = np.zeros_like(a)
+        for _, _, _, idx_v, dadr in self.joints:
+            out[..., idx_v] = a[..., dadr]
+        return out
+
+    def mass_matrix(self) -> np.ndarray:
+        """M (nv x nv) at the current state (mj_fullM), in the model's order."""
+        M = np.zeros((self.mj.nv, self.mj.nv))
+        mujoco.mj_fullM(self.mj, M, self.data.qM)
+        return self._to_model(self._to_model(M).T).T
+
+    def bias(self) -> np.ndarray:
+        """h = C q_dot + g (nv): MuJoCo's qfrc_bias, in the model's order."""
+        return self._to_model(self.data.qfrc_bias.copy())
+
+    def jacobian(self) -> np.ndarray:
+        """J (6 x nv): the frame origin's velocity and the body's angular velocity, world
+        axes (LOCAL_WORLD_ALIGNED), from mj_jac at the body's origin."""
+        jacp, jacr = np.zeros((3, self.mj.nv)), np.zeros((3, self.mj.nv))
+        mujoco.mj_jac(self.mj, self.data, jacp, jacr, self.data.xpos[self.body_id],
+                      self.body_id)
+        return self._to_model(np.vstack([jacp, jacr]))
+
+    def placement(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R, p) of the operational frame (its body) in the world."""
+        return (self.data.xmat[self.body_id].reshape(3, 3).copy(),
+                self.data.xpos[self.body_id].copy())
+
+    def wrench(self) -> tuple[np.ndarray, int]:
+        """(f_c, contacts): the wrench the pad applies to the table, LWA at the frame's origin,
+        linear first (6, N and N m), and the number of pad-table contact points."""
+        o = self.data.xpos[self.body_id]
+        f_c = np.zeros(6)
+        local = np.zeros(6)
+        count = 0
+        for i in range(self.data.ncon):
+            c = self.data.contact[i]
+            pair = (int(c.geom1), int(c.geom2))
+            if set(pair) != {self.pad, self.table_geom}:
+                continue
+            mujoco.mj_contactForce(self.mj, self.data, i, local)
+            on_geom2 = c.frame.reshape(3, 3).T @ local[:3]
+            force = on_geom2 if pair[0] == self.pad else -on_geom2
+            f_c += np.concatenate([force, np.cross(c.pos - o, force)])
+            count += 1
+        return f_c, count
