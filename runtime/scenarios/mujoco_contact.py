@@ -1,0 +1,386 @@
+"""Issue 14's measurement: paper 000's generated panda_plane controller sliding a pad on a
+MuJoCo table (``simulation.mujoco_plant``), against two baselines in the same scene.
+
+The run (``slide``): the pad starts ``GAP`` above the table and descends at 2 cm/s under
+motion control; at touchdown (normal force above ``TOUCH`` N) the controller under test takes
+over with the desired normal force ramped to 10 N over ``RAMP`` s and the pose held, then the
+pad slides a 10 cm line and, after a pause, a 3 cm-diameter circle, both at 5 cm/s along the
+table (velocity blended in and out over ``BLEND`` s). 1 kHz ticks, torque held over two 0.5 ms
+MuJoCo steps. Controllers (``CONTROLLERS``):
+
+- ``generated``: the paper-000 tick of examples/embed/rod_loop.c on generated/panda_plane:
+  ``contact`` -> ``force_loop`` (Fig. 5, the MuJoCo wrench as f_meas, k_p = 0.2, k_i = 5 s^-1,
+  alpha_d = (f_d, 0, 0): 10 N along the tool's z, zero couples about its x and y; the pad's
+  nominal inertia ``PAD_INERTIA`` as Lambda_0o) ->
+  ``decoupled_control`` (21) with A = B = 1, theta_dot'_u = a_d + k_v (v_d - theta) +
+  k_p e - T_dot_beta (k_p = 400 s^-2, k_v = 40 s^-1). The approach is an operational-space
+  motion law on the generated ``dynamics`` (M, h, J, J_dot q_dot).
+- ``osc``: Khatib's operational-space control from Pinocchio numerics: motion on the five
+  directions other than the table normal n (the tilts included), a force PI along n with the
+  same gains as ``force_loop`` and damping k_v along n:
+  F = Lambda (a_m - J_dot q_dot) + J_bar^T h + n (f_d + k_p e_f + k_i z), tau = J^T F +
+  (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda.
+- ``impedance``: Cartesian impedance F = K e + D (v_d - v) + n f_d (feed-forward), tau = J^T F
+  + h + (1 - J^T J_bar^T) tau_0, K = diag(3000 N/m, 150 N m/rad), D = diag(100 N s/m,
+  5 N m s/rad), the set-point on the table at touchdown.
+
+Figures (``Run.figures``) over the slides: the normal force's 20 ms means against f_d (mean
+and max |error|, N; MuJoCo's soft contact chatters per step), the path error along the table
+(mean and max, m), the tool's tilt from the table normal (max, rad) and when it first exceeds
+1 degree (s into the slide), the share of slide ticks without a pad-table contact, the slide
+time covered (a run stops early once the pad is 5 cm off the table or tips past 45 degrees)
+and the largest force above 10 N while pressing (the touchdown overshoot, N).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ...derive.models import example_robot_urdf
+from ...derive.task import Task
+from ..core import GeneratedModule, StatusError
+from ..simulation.mujoco_plant import MujocoPlant, Table
+from .common import Log
+
+DT, SUBSTEPS = 1e-3, 2  # control tick and MuJoCo steps per tick (0.5 ms)
+Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, np.pi / 4])  # the Panda's tool pointing down
+GAP, DESCENT = 0.01, 0.02  # m above the table at the start, m/s approach speed
+TOUCH, RAMP, HOLD, PAUSE = 1.0, 0.2, 0.5, 0.3  # N, s, s, s
+F_D, SPEED, BLEND = 10.0, 0.05, 0.1  # N, m/s, s
+LINE, CIRCLE = 0.10, 0.03  # m: the line's length, the circle's diameter
+K_P, K_V, TAU_0 = 400.0, 40.0, 5.0  # s^-2, s^-1, N m s/rad (joint damping in the null space)
+FORCE_KP, FORCE_KI = 0.2, 5.0  # 1, 1/s (000 Fig. 5's loop and the OSC's force PI)
+IMPEDANCE_K = np.array([3000.0] * 3 + [150.0] * 3)  # N/m, N m/rad
+IMPEDANCE_D = np.array([100.0] * 3 + [5.0] * 3)  # N s/m, N m s/rad
+# force_loop needs a held object's inertia (Lambda_0o SPD; zero is SINGULAR): the pad's nominal
+# one, a 10 g point at the frame's origin (kg, kg m^2); block-diagonal, so Omega_f(Lambda_0o)
+# takes the force along z and the couples about x, y of f_meas as they are.
+PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
+WINDOW = 20  # ticks: the 20 ms mean of the normal force
+CONTROLLERS = ("generated", "osc", "impedance")
+SCENES = {
+    "mu=0": Table(mu=0.0),
+    "mu=0, +0.5 kg payload": Table(mu=0.0, payload=0.5),
+    "mu=0.3": Table(mu=0.3),
+    "mu=0.3, stiff contact": Table(mu=0.3, stiff=True),
+    "mu=1 (MuJoCo's default)": Table(mu=1.0),
+}
+
+
+def locked_joints(task: Task) -> dict[str, list[float]]:
+    """The task's locked joints and their lock positions (the task file's ``robot.lock`` and
+    ``robot.lock_positions``; 0 where none is given, Pinocchio's neutral for a revolute or
+    prismatic joint)."""
+    robot = tomllib.loads(Path(task.path).read_text())["robot"]
+    positions = robot.get("lock_positions", {})
+    return {name: list(np.atleast_1d(positions.get(name, [0.0])).astype(float))
+            for name in robot.get("lock", [])}
+
+
+def task_urdf(task: Task) -> Path:
+    """The URDF the task's robot was read from."""
+    kind, _, where = task.robot_source.partition(":")
+    return example_robot_urdf(where) if kind == "example-robot-data" else \
+        Path(task.path).parent / where
+
+
+def plant_for(task: Task, table: Table | None, q0: np.ndarray = Q0) -> MujocoPlant:
+    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0."""
+    return MujocoPlant(task_urdf(task), task.robot.model, task.robot.frame, locked_joints(task),
+                       table, q0, dt=DT, substeps=SUBSTEPS)
+
+
+def _blend(t: float, length: float) -> tuple[float, float, float]:
+    """Arc length s (m), speed (m/s) and its rate (m/s^2) of a SPEED cruise over ``length``
+    with the speed blended in and out over BLEND s (1 - cos); duration length / SPEED + BLEND."""
+    total = length / SPEED + BLEND
+    w = np.pi / BLEND
+
+    def rise(u: float) -> tuple[float, float, float]:  # 0 <= u <= BLEND
+        return (SPEED / 2 * (u - np.sin(w * u) / w), SPEED / 2 * (1 - np.cos(w * u)),
+                SPEED / 2 * w * np.sin(w * u))
+
+    if t <= 0:
+        return 0.0, 0.0, 0.0
+    if t >= total:
+        return length, 0.0, 0.0
+    if t < BLEND:
+        return rise(t)
+    if t <= total - BLEND:
+        return SPEED * (t - BLEND / 2), SPEED, 0.0
+    s, v, a = rise(total - t)
+    return length - s, v, -a
+
+
+@dataclass
+class Path2D:
+    """The slide in the table's plane (axes a, b): a line along a, a pause, a circle tangent
+    to it; ``at(t)`` gives the offset, velocity and acceleration (3 each, world) from the
+    touchdown point, t from the slide's start; ``phase(t)``: "line", "pause", "circle"."""
+
+    a: np.ndarray
+    b: np.ndarray
+    line_time: float = LINE / SPEED + BLEND
+    circle_time: float = np.pi * CIRCLE / SPEED + BLEND
+
+    @property
+    def duration(self) -> float:
+        return self.line_time + PAUSE + self.circle_time
+
+    def phase(self, t: float) -> str:
+        return ("line" if t < self.line_time else "pause" if t < self.line_time + PAUSE
+                else "circle")
+
+    def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s, v, a = _blend(t, LINE)
+        p, vel, acc = self.a * s, self.a * v, self.a * a
+        if t >= self.line_time + PAUSE:
+            r = CIRCLE / 2
+            s, v, a = _blend(t - self.line_time - PAUSE, np.pi * CIRCLE)
+            phi = s / r  # the circle starts at the line's end moving along a, centre at +b r
+            centre = LINE * self.a + r * self.b
+            radial = -np.sin(phi) * self.a + np.cos(phi) * self.b  # centre -> point is -radial
+            tangent = np.cos(phi) * self.a + np.sin(phi) * self.b
+            p = centre - r * radial
+            vel = v * tangent
+            acc = a * tangent + v * v / r * radial
+        return p, vel, acc
+
+
+@dataclass
+class Run:
+    """One controller in one scene: the log per tick and the figures (module docstring)."""
+
+    controller: str
+    scene: str
+    log: Log
+    figures: dict[str, float] = field(default_factory=dict)
+
+
+def _operational(M: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lambda = (J M^-1 J^T)^-1 (6 x 6) and J_bar = M^-1 J^T Lambda (nv x 6)."""
+    Minv_JT = np.linalg.solve(M, J.T)
+    Lam = np.linalg.inv(J @ Minv_JT)
+    return Lam, Minv_JT @ Lam
+
+
+def _null_damping(J: np.ndarray, J_bar: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    """(1 - J^T J_bar^T) tau_0, tau_0 = -TAU_0 q_dot (nv)."""
+    tau_0 = -TAU_0 * q_dot
+    return tau_0 - J.T @ (J_bar.T @ tau_0)
+
+
+def _osc(M: np.ndarray, h: np.ndarray, J: np.ndarray, J_dot_q_dot: np.ndarray,
+         a: np.ndarray, f: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
+    """tau = J^T (Lambda (a - J_dot q_dot) + J_bar^T h + f) + (1 - J^T J_bar^T) tau_0 (nv)."""
+    Lam, J_bar = _operational(M, J)
+    return J.T @ (Lam @ (a - J_dot_q_dot) + J_bar.T @ h + f) + _null_damping(J, J_bar, q_dot)
+
+
+def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndarray,
+                     v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """M, h, J (LWA) and J_dot q_dot (classical, LWA) from Pinocchio."""
+    pin.computeAllTerms(model, data, q, v)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+    a0 = pin.getFrameClassicalAcceleration(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)
+    return data.M.copy(), data.nle.copy(), J, a0.vector
+
+
+def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
+          scene: str = "", duration: float | None = None) -> Run:
+    """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
+    (s) cuts the run short. Returns the run with its figures."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    plant = plant_for(task, dataclasses.replace(table, gap=GAP))
+    model = task.robot.model
+    data = model.createData()
+    R0, p0 = plant.placement()
+    n = R0[:, 2]  # the table normal, into the table (the tool's z at the start)
+    a_axis = np.cross(n, [0.0, 1.0, 0.0])
+    a_axis /= np.linalg.norm(a_axis)
+    path = Path2D(a_axis, np.cross(n, a_axis))
+    approach_end = GAP / DESCENT + 0.5  # s: the latest touchdown before the run is given up
+    total = duration if duration is not None else approach_end + RAMP + HOLD + path.duration
+    r = 3
+    z = np.zeros(r)
+    zn = 0.0  # the OSC's normal-force integrator (N s)
+    touchdown: dict[str, float | np.ndarray] = {}
+    log = Log()
+    zeros6, zeros66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
+    refusals = 0
+    steps = int(round(total / DT))
+    f_meas = zeros6
+    for k in range(steps):
+        t = k * DT
+        x = plant.state()
+        f_meas, contacts = plant.wrench()
+        f_n = float(n @ f_meas[:3])
+        R, p = plant.placement()
+        if "t" not in touchdown and f_n > TOUCH:
+            touchdown.update(t=t, p=p.copy())
+        if "t" in touchdown:
+            t_c = float(touchdown["t"])  # type: ignore[arg-type]
+            p_c = np.asarray(touchdown["p"])
+            t_s = t - t_c - RAMP - HOLD
+            if t_s > path.duration:
+                break
+            off, v_off, a_off = path.at(max(t_s, 0.0))
+            p_d = p_c + off
+            v_d = np.concatenate([v_off, np.zeros(3)])
+            a_d = np.concatenate([a_off, np.zeros(3)])
+            f_d = F_D * min((t - t_c) / RAMP, 1.0)
+            phase = "press" if t_s < 0 else path.phase(t_s)
+        else:
+            p_d = p0 + n * DESCENT * t
+            v_d = np.concatenate([n * DESCENT, np.zeros(3)])
+            a_d = zeros6
+            f_d = 0.0
+            phase = "approach"
+        e = np.concatenate([p_d - p, pin.log3(R0 @ R.T)])
+        if controller == "generated":
+            if phase == "approach":
+                dyn = module["dynamics"](q=x.q, q_dot=x.v)
+                theta = dyn["J"] @ x.v
+                tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
+                           a_d + K_V * (v_d - theta) + K_P * e, zeros6, x.v)
+            else:
+                c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+                fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
+                                          Lambda_0o=PAD_INERTIA,
+                                          alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
+                                          k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI),
+                                          dt=np.array([DT]))
+                z = fl["z_next"]
+                u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+                try:
+                    tau = module["decoupled_control"](
+                        q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"],
+                        Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
+                        f_c_u=fl["f_c_u"], tau_0=-TAU_0 * x.v)["tau"]
+                except StatusError as err:
+                    tau, refusals = err.kept["tau_safe"], refusals + 1
+        else:
+            M, h, J, Jdqd = _pinocchio_terms(model, data, task.robot.frame_id, x.q, x.v)
+            twist = J @ x.v
+            if controller == "osc":
+                a = a_d + K_V * (v_d - twist) + K_P * e
+                force = zeros6
+                if phase != "approach":
+                    zn += DT * (f_d - f_n)
+                    a[:3] -= n * (n @ a[:3]) + K_V * n * (n @ twist[:3])
+                    force = np.concatenate([n * (f_d + FORCE_KP * (f_d - f_n)
+                                                 + FORCE_KI * zn), np.zeros(3)])
+                tau = _osc(M, h, J, Jdqd, a, force, x.v)
+            else:
+                e_imp = e.copy()
+                if phase != "approach":
+                    e_imp[:3] -= n * (n @ (p_d - np.asarray(touchdown["p"])))
+                F = IMPEDANCE_K * e_imp + IMPEDANCE_D * (v_d - twist) + np.concatenate(
+                    [n * f_d, np.zeros(3)])
+                tau = J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v)
+        tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
+        e_t = (p_d - p) - n * (n @ (p_d - p))
+        log.add(t=t, phase=phase, f_n=f_n, f_d=f_d, f_meas=f_meas, path_error=np.linalg.norm(e_t),
+                tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau)
+        if not np.all(np.isfinite(tau)) or tilt > np.pi / 4 or float(n @ (p0 - p)) > 0.05:
+            break
+        plant.step(tau)
+    run = Run(controller, scene, log)
+    run.figures = figures(log, refusals, touchdown.get("t"))
+    return run
+
+
+def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
+    """The figures of a run over its slide ticks (module docstring); NaN where the run never
+    slid."""
+    phase = log["phase"]
+    sliding = (phase == "line") | (phase == "pause") | (phase == "circle")
+    f_n, f_d = log["f_n"], log["f_d"]
+    kernel = np.ones(WINDOW) / WINDOW
+    f_mean = np.convolve(f_n, kernel, mode="full")[:f_n.size]  # causal 20 ms mean
+    f_mean[:WINDOW] = f_n[:WINDOW]
+    late = sliding & (np.arange(f_n.size) >= WINDOW)
+    nan = float("nan")
+    force_error = np.abs(f_mean - f_d)[late]
+    out = {
+        "force_error_mean": float(force_error.mean()) if late.any() else nan,
+        "force_error_max": float(force_error.max()) if late.any() else nan,
+        "path_error_mean": float(log["path_error"][sliding].mean()) if sliding.any() else nan,
+        "path_error_max": float(log["path_error"][sliding].max()) if sliding.any() else nan,
+        "tilt_max": float(log["tilt"][sliding].max()) if sliding.any() else nan,
+        "contact_loss": float(np.mean(log["contacts"][sliding] == 0)) if sliding.any() else nan,
+        "slide_time": float(sliding.sum() * DT),
+        "touchdown": float(t_touch) if isinstance(t_touch, float) else nan,
+        "refusals": float(refusals),
+    }
+    tipped = np.flatnonzero(sliding & (log["tilt"] > np.radians(1.0)))
+    first = np.flatnonzero(sliding)
+    out["tip_1deg_at"] = float((tipped[0] - first[0]) * DT) if tipped.size else nan
+    overshoot = (f_n - F_D)[(phase == "press")]
+    out["touchdown_overshoot"] = float(overshoot.max()) if overshoot.size else nan
+    return out
+
+
+def table(module: GeneratedModule, task: Task, scenes: dict[str, Table] | None = None,
+          controllers: tuple[str, ...] = CONTROLLERS,
+          progress: Callable[[Run], None] | None = None) -> list[Run]:
+    """Every controller in every scene (default ``SCENES``), the full slide."""
+    runs = []
+    for scene, spec in (scenes or SCENES).items():
+        for controller in controllers:
+            run = slide(module, task, controller, spec, scene)
+            runs.append(run)
+            if progress is not None:
+                progress(run)
+    return runs
+
+
+def markdown(runs: list[Run]) -> str:
+    """The runs as issue 14's table: per cell the 20 ms-mean force error (mean / max, N), the
+    path error (mean / max, mm), the largest tilt (degrees) and the contact loss (%)."""
+    scenes = list(dict.fromkeys(r.scene for r in runs))
+    controllers = list(dict.fromkeys(r.controller for r in runs))
+    lines = ["| scene | " + " | ".join(controllers) + " |",
+             "|---|" + "---|" * len(controllers)]
+    for scene in scenes:
+        cells = []
+        for c in controllers:
+            f = next(r.figures for r in runs if r.scene == scene and r.controller == c)
+            cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
+                    f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
+                    f"tilt {np.degrees(f['tilt_max']):.2f} deg, "
+                    f"loss {100 * f['contact_loss']:.1f} %")
+            if np.isfinite(f["tip_1deg_at"]):
+                cell += f", tilt > 1 deg {f['tip_1deg_at']:.2f} s into the slide"
+            if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:
+                cell += f", stopped {f['slide_time']:.2f} s into the slide"
+            cells.append(cell)
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    """``python -m hybridgen.runtime.scenarios.mujoco_contact``: the full table on
+    generated/panda_plane, printed as markdown (about a minute)."""
+    from ...derive.task import load_task
+    from ..core import load
+
+    root = Path(__file__).resolve().parents[2]
+    task = load_task(root / "tasks" / "panda_plane.toml")
+    runs = table(load(root / "generated" / "panda_plane"), task,
+                 progress=lambda r: print(r.scene, r.controller, r.figures, flush=True))
+    print(markdown(runs))
+
+
+if __name__ == "__main__":
+    main()

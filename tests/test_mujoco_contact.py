@@ -1,0 +1,101 @@
+"""Issue 14's measurement on MuJoCo (runtime/scenarios/mujoco_contact.py), short horizons:
+2 s simulated, touchdown at 0.5 s, 0.8 s of the 10 cm line's slide at 5 cm/s. The full run
+(line, pause, 3 cm circle; every scene and baseline) is ``mujoco_contact.main`` (docs/mujoco.md).
+
+The frictionless table is the papers' contact: there the generated panda_plane controller must
+hold 10 N to 0.05 N (20 ms means) while sliding. With friction it does not, and these tests
+record what it does (figures within generous bounds of the measured ones, so a change shows),
+next to the Khatib OSC baseline in the same scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
+from hybridgen.runtime.scenarios import mujoco_contact as mc
+
+ROOT = Path(__file__).resolve().parents[1]
+HORIZON = 2.0  # s
+
+
+@pytest.fixture(scope="module")
+def panda_plane():
+    return load_task(ROOT / "tasks" / "panda_plane.toml"), load(ROOT / "generated" / "panda_plane")
+
+
+def _run(panda_plane, controller: str, scene: str) -> dict[str, float]:
+    task, module = panda_plane
+    figures = mc.slide(module, task, controller, mc.SCENES[scene], scene, HORIZON).figures
+    assert all(np.isfinite(v) for k, v in figures.items() if k != "tip_1deg_at"), figures
+    return figures
+
+
+def test_path_velocity_and_acceleration_are_its_derivatives():
+    """The slide's offset, velocity and acceleration (a line, a pause, a circle) against
+    central differences of the offset (h = 1e-5 s): to 1e-6 m/s and 1e-3 m/s^2 (the second
+    difference's round-off); rest at the start, at the line's end and after the circle, which
+    closes on the line's end with radius 1.5 cm."""
+    a, b = np.array([1.0, 0.0, 0.0]), np.array([0.0, -1.0, 0.0])
+    path = mc.Path2D(a, b)
+    h = 1e-5
+    for t in np.linspace(0.0, path.duration, 997)[1:-1]:
+        p, v, acc = path.at(t)
+        p_plus, v_plus, _ = path.at(t + h)
+        p_minus, v_minus, _ = path.at(t - h)
+        assert np.abs((p_plus - p_minus) / (2 * h) - v).max() < 1e-6, t
+        assert np.abs((v_plus - v_minus) / (2 * h) - acc).max() < 1e-3, t
+    line_end = mc.LINE * a
+    assert np.allclose(path.at(path.line_time)[0], line_end, atol=1e-15)
+    for t in (0.0, path.line_time, path.duration):
+        assert np.abs(path.at(t)[1]).max() < 1e-12
+    assert np.allclose(path.at(path.duration)[0], line_end, atol=1e-12)
+    p_mid = path.at(path.line_time + mc.PAUSE + path.circle_time / 2)[0]
+    assert np.linalg.norm(p_mid - line_end) == pytest.approx(mc.CIRCLE, abs=1e-12)
+
+
+def test_frictionless_slide_holds_the_force_like_the_osc(panda_plane):
+    """mu = 0: the generated controller's 20 ms-mean force error < 0.05 N while sliding
+    (measured 0.005 N mean, 0.016 N max; the full slide 0.001 N), path error < 0.1 mm, tilt
+    < 0.01 degrees, contact never lost, no refusal; the OSC baseline likewise (0.003 N); the
+    impedance baseline, without force feedback, misses by 0.1-1 N (measured 0.29 N)."""
+    generated = _run(panda_plane, "generated", "mu=0")
+    osc = _run(panda_plane, "osc", "mu=0")
+    impedance = _run(panda_plane, "impedance", "mu=0")
+    for f in (generated, osc):
+        assert f["force_error_mean"] < 0.05 and f["force_error_max"] < 0.1, f
+        assert f["path_error_max"] < 1e-4 and np.degrees(f["tilt_max"]) < 0.01, f
+        assert f["contact_loss"] == 0.0 and f["slide_time"] == pytest.approx(0.8, abs=2e-3), f
+        assert f["touchdown_overshoot"] < 0.1, f
+    assert generated["refusals"] == 0
+    assert 0.1 < impedance["force_error_mean"] < 1.0, impedance
+
+
+def test_unmodelled_payload_frictionless(panda_plane):
+    """mu = 0 with 0.5 kg at the tool that no controller models: the force loop's integrator
+    takes the weight; 20 ms-mean error < 0.1 N over the first 0.96 s of slide (measured
+    0.051 N; 0.014 N over the full slide), path error < 0.5 mm."""
+    f = _run(panda_plane, "generated", "mu=0, +0.5 kg payload")
+    assert f["force_error_mean"] < 0.1 and f["path_error_max"] < 5e-4, f
+
+
+@pytest.mark.parametrize("scene, force_mean, tip_at", [("mu=0.3", 2.58, 0.10),
+                                                       ("mu=1 (MuJoCo's default)", 3.64, 0.09)])
+def test_friction_tips_the_generated_controller(panda_plane, scene, force_mean, tip_at):
+    """With friction the generated controller tips (docs/mujoco.md: friction couples into the
+    force-controlled tilts, which have no stiffness or damping): it tilts past 1 degree
+    ~0.1 s into the slide (measured 0.10 s at mu = 0.3, 0.09 s at mu = 1) and past 45 degrees
+    before 0.8 s (the run stops), with 20 ms-mean force errors of measured 2.6 N and 3.6 N
+    (asserted within a factor 3). The OSC baseline in the same scene holds the tool within
+    10 degrees and runs the whole horizon with a smaller force error."""
+    generated = _run(panda_plane, "generated", scene)
+    osc = _run(panda_plane, "osc", scene)
+    assert force_mean / 3 < generated["force_error_mean"] < 3 * force_mean, generated
+    assert tip_at / 3 < generated["tip_1deg_at"] < 3 * tip_at, generated
+    assert generated["slide_time"] < 0.75 and np.degrees(generated["tilt_max"]) > 40, generated
+    assert osc["slide_time"] == pytest.approx(0.8, abs=2e-3), osc
+    assert np.degrees(osc["tilt_max"]) < 10 and osc["force_error_mean"] < generated[
+        "force_error_mean"], osc
