@@ -99,3 +99,30 @@ def test_friction_tips_the_generated_controller(panda_plane, scene, force_mean, 
     assert osc["slide_time"] == pytest.approx(0.8, abs=2e-3), osc
     assert np.degrees(osc["tilt_max"]) < 10 and osc["force_error_mean"] < generated[
         "force_error_mean"], osc
+
+
+def test_friction_lands_on_the_force_controlled_tilts(panda_plane):
+    """Why friction tips the tool (docs/mujoco.md): law (21) gives f_c = Omega_f(A) f_c_u -
+    Omega_f(Lambda_0) f_fr, Omega_f(Lambda_0) = N (N^T Lambda_0^-1 N)^-1 N^T Lambda_0^-1.
+    At the start pose, from Pinocchio's M and J (independent of the generated code) and the
+    generated N: a unit tangential force along the tool's x or y puts 0.16-0.19 N m on the
+    couple about the other tilt axis (asserted 0.1-0.3 N m per N), which panda_plane
+    force-controls at zero; with A = Lambda_0 the same projection of a wrench in range(N)
+    is the identity (to 1e-12)."""
+    import pinocchio as pin
+
+    task, module = panda_plane
+    model = task.robot.model
+    data = model.createData()
+    q, v = mc.Q0, np.zeros(model.nv)
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    J = pin.computeFrameJacobian(model, data, q, task.robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    N = module["contact"](q=q, q_dot=v, v_e=np.zeros(6))["N"]
+    R = data.oMf[task.robot.frame_id].rotation
+    Lam_inv = J @ np.linalg.solve(M, J.T)
+    Omega = N @ np.linalg.solve(N.T @ Lam_inv @ N, N.T @ Lam_inv)
+    for axis, other in ((0, 1), (1, 0)):
+        couple = R.T @ (Omega @ np.concatenate([R[:, axis], np.zeros(3)]))[3:]
+        assert 0.1 < abs(couple[other]) < 0.3, couple
+    assert np.abs(Omega @ N - N).max() < 1e-12

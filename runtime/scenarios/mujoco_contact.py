@@ -347,7 +347,8 @@ def table(module: GeneratedModule, task: Task, scenes: dict[str, Table] | None =
 
 def markdown(runs: list[Run]) -> str:
     """The runs as issue 14's table: per cell the 20 ms-mean force error (mean / max, N), the
-    path error (mean / max, mm), the largest tilt (degrees) and the contact loss (%)."""
+    path error (mean / max, mm), the largest tilt (degrees), the contact loss (%) and the
+    touchdown overshoot (largest force above 10 N while pressing, N)."""
     scenes = list(dict.fromkeys(r.scene for r in runs))
     controllers = list(dict.fromkeys(r.controller for r in runs))
     lines = ["| scene | " + " | ".join(controllers) + " |",
@@ -359,7 +360,8 @@ def markdown(runs: list[Run]) -> str:
             cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
                     f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
                     f"tilt {np.degrees(f['tilt_max']):.2f} deg, "
-                    f"loss {100 * f['contact_loss']:.1f} %")
+                    f"loss {100 * f['contact_loss']:.1f} %, "
+                    f"touchdown {f['touchdown_overshoot']:+.2f} N")
             if np.isfinite(f["tip_1deg_at"]):
                 cell += f", tilt > 1 deg {f['tip_1deg_at']:.2f} s into the slide"
             if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:

@@ -167,10 +167,12 @@ class MujocoPlant:
         body = spec.body(frame)
         if body is None:
             raise ValueError(f"frame '{frame}' is not a link of {Path(urdf).name}")
-        if table is not None and table.payload > 0:
-            body.mass = table.payload
-            body.inertia = [1e-6, 1e-6, 1e-6]
-            body.explicitinertial = True
+        if table is not None and table.payload > 0:  # welded to the frame's body, no joint
+            held = body.add_body()
+            held.name = "hybridgen_payload"
+            held.mass = table.payload
+            held.inertia = [1e-6, 1e-6, 1e-6]
+            held.explicitinertial = True
         data = model.createData()
         pin.framesForwardKinematics(model, data, q0)
         oMf = data.oMf[model.getFrameId(frame)]
@@ -199,11 +201,9 @@ class MujocoPlant:
                    normal_axis: int) -> None:
         """The pad on the frame's body and the table in the world (module docstring)."""
         n_local = np.eye(3)[normal_axis]
-        # pad: a box whose face at -n/2 thickness... its contact face is the plane through
-        # the frame origin normal to n, the box on the frame's side opposite n
+        # the pad spans -thickness..0 along n: its contact face is the plane through the
+        # frame's origin normal to n
         R_pad = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, 1.0]), n_local)
-        common = {"friction": [table.mu, 0.0, 0.0], "condim": 3 if table.mu > 0 else 1,
-                  "solref": list(table.solref)}
         pad = body.add_geom()
         pad.name = "hybridgen_pad"
         pad.type = mujoco.mjtGeom.mjGEOM_BOX
@@ -221,9 +221,9 @@ class MujocoPlant:
         geom.pos = list(top + n_world * half_depth)
         geom.quat = [R_table.w, R_table.x, R_table.y, R_table.z]
         for g in (pad, geom):
-            g.friction = common["friction"]
-            g.condim = common["condim"]
-            g.solref = common["solref"]
+            g.friction = [table.mu, 0.0, 0.0]
+            g.condim = 3 if table.mu > 0 else 1
+            g.solref = list(table.solref)
 
     def set_state(self, x: State) -> None:
         """qpos, qvel from the Pinocchio layout (continuous joints: atan2 of (cos, sin))."""
