@@ -78,6 +78,9 @@ def locked_joints(task: Task) -> dict[str, list[float]]:
     """The task's locked joints and their lock positions (the task file's ``robot.lock`` and
     ``robot.lock_positions``; 0 where none is given, Pinocchio's neutral for a revolute or
     prismatic joint)."""
+    if not task.path:
+        raise ValueError(f"task '{task.name}': the MuJoCo plant reads robot.lock and "
+                         "robot.lock_positions from the task file; load the task from one")
     robot = tomllib.loads(Path(task.path).read_text())["robot"]
     positions = robot.get("lock_positions", {})
     return {name: list(np.atleast_1d(positions.get(name, [0.0])).astype(float))
