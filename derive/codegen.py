@@ -265,6 +265,7 @@ class CodegenContext:
                 "limits": [_c_limit(None if x == float("inf") else x, "INFINITY")
                            for x in port.limits],
                 "rate_limit": None if port.rate_limit is None else repr(port.rate_limit),
+                "limit_offset": port.limit_offset,
             })
         return result
 
@@ -351,6 +352,7 @@ class CodegenContext:
                 "checks": list(port.checks),
                 **({"limits": [x if x != float("inf") else None for x in port.limits],
                     "rate_limit": port.rate_limit} if port.saturate else {}),
+                **({"limit_offset": port.limit_offset} if port.limit_offset else {}),
                 **({"bounds": list(port.bounds)} if port.bounds else {}),
                 **({"tolerance": port.tolerance} if port.residual else {}),
             }

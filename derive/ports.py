@@ -58,7 +58,9 @@ class Port:
     the call returns the positive STATUS_NOT_CONVERGED and keeps the outputs), ``saturate`` (a
     joint torque command: the wrapper clips entry k to +-``limits[k]`` (inf: none) and, where
     ``rate_limit`` is set, to tau_prev +- rate_limit dt, returning the positive
-    STATUS_SATURATED when it clipped; the function also outputs ``<name>_unsaturated``) and
+    STATUS_SATURATED when it clipped; the function also outputs ``<name>_unsaturated``; with a
+    ``limit_offset`` o, the limits bound the total ``<name> + o``: entry k is clipped to
+    -limits[k] - o[k] .. limits[k] - o[k]) and
     ``residual`` (a scalar residual of the measured state against the task's model, with its
     ``tolerance``: above it the positive STATUS_OFF_MODEL, outputs kept), ``margin`` (a scalar,
     >= 0 when a requested margin was met: else the positive STATUS_MARGIN_NOT_REACHED) and
@@ -73,6 +75,8 @@ class Port:
     checks: tuple[str, ...] = ()
     limits: tuple[float, ...] = ()  # a saturate output: per entry, +-limits[k] (inf: none)
     rate_limit: float | None = None  # a saturate output: |tau - tau_prev| <= rate_limit dt
+    limit_offset: str = ""  # a saturate output: the output o of the same shape with
+    #                         |tau + o| <= limits (gravity the robot adds: o = g); "": none
     bounds: tuple[float, float] | None = None  # a range input: lower <= x <= upper
     tolerance: float | None = None  # a residual output: passes while <= tolerance
 
@@ -224,6 +228,12 @@ class Signature:
         return name in self._inputs
 
     def function(self) -> Derived:
+        for name, port in self._ports.items():
+            offset = self._outputs.get(port.limit_offset) if port.limit_offset else None
+            if port.limit_offset and (offset is None or offset.shape != self._outputs[name].shape
+                                      or not port.saturate):
+                raise ValueError(f"{self.name}: the limit_offset '{port.limit_offset}' of "
+                                 f"'{name}' must be an output of its shape, on a saturate output")
         fn = cs.Function(self.name, list(self._inputs.values()), list(self._outputs.values()),
                          list(self._inputs), list(self._outputs), {"cse": True})
         return Derived(fn, dict(self._ports))

@@ -38,8 +38,9 @@ import pinocchio as pin
 
 from hybridgen.runtime.core.contract import DT_RANGE
 
+from .errors import TaskError
 from .linalg import Cholesky, min_ratio
-from .models import JointInfo, Robot
+from .models import JointInfo, Payload, Robot
 from .ports import Derivation, Derived, Port, Signature
 from .spatial import (
     Force,
@@ -490,10 +491,37 @@ def joint_damping(task: Task) -> tuple[float, ...]:
     return tuple(given.get(j.name, d) for j, d in zip(robot.joints, default, strict=True))
 
 
-def safe_torque(robot: Robot, q: cs.SX, q_dot: cs.SX, damping: tuple[float, ...]) -> cs.SX:
-    """tau_safe = g(q) - D q_dot (gravity compensation with joint damping)."""
-    g = SymbolicRobot(robot, q).rnea(cs.SX.zeros(robot.nv), None, gravity=True)
-    return g - cs.SX(np.array(damping)) * q_dot
+PORT_TAU_SAFE_NO_GRAVITY = Port("N m|N", "τ_safe", "τ_safe = − D q̇ (the robot adds g(q))",
+                                "safe torque without gravity (gravity_in_torque = false): "
+                                "joint damping only, the robot adds g(q); kept (the only output) "
+                                "when the call is refused and q, q_dot are valid",
+                                checks=("safe",))
+PORT_G_ADDED = Port("N m|N", "g(q)", "τ + g(q) = the total joint torque",
+                    "gravity torque the robot adds to tau (gravity_in_torque = false, "
+                    "libfranka's convention); the effort limits bound tau + g; zero on a "
+                    "refusal (dynamics' g is always there)")
+
+
+def gravity_torque(robot: Robot, q: cs.SX) -> cs.SX:
+    """g(q) (nv) = h(q, 0), the generalized gravity torque (pinocchio.computeGeneralizedGravity)."""
+    return SymbolicRobot(robot, q).rnea(cs.SX.zeros(robot.nv), None, gravity=True)
+
+
+def safe_torque(robot: Robot, q: cs.SX, q_dot: cs.SX, damping: tuple[float, ...],
+                gravity: bool = True) -> cs.SX:
+    """tau_safe = g(q) - D q_dot (gravity compensation with joint damping); ``gravity=False``:
+    - D q_dot, for a robot that adds g(q) itself (libfranka)."""
+    damper = cs.SX(np.array(damping)) * q_dot
+    return gravity_torque(robot, q) - damper if gravity else -damper
+
+
+def _without_gravity(port: Port) -> Port:
+    """``port`` of a torque command that the robot completes with g(q) (libfranka: "desired
+    torque without gravity"): the description and equation say so, manifest and header too."""
+    return dataclasses.replace(
+        port, equation=f"{port.equation}, minus g(q): the robot adds gravity",
+        description=f"{port.description}, WITHOUT gravity (gravity_in_torque = false): the "
+                    "robot adds g(q), output g")
 
 
 def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.SX, port: Port
@@ -501,18 +529,32 @@ def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.S
     """Declare a joint torque command ``tau`` (checked ``saturate`` against the task's effort
     limits and, with a torque_rate_limit, the inputs ``tau_prev`` and ``dt``), then
     ``tau_unsaturated`` (the same expression: the wrapper clips ``tau`` only) and
-    ``tau_safe`` = g(q) - D q_dot, the output a refusal keeps (docs/safety.md)."""
+    ``tau_safe`` = g(q) - D q_dot, the output a refusal keeps (docs/safety.md).
+
+    With ``[robot] gravity_in_torque = false`` (libfranka's convention, docs/integration.md)
+    every torque omits g(q): tau = tau_law - g(q), tau_unsaturated likewise, tau_safe = - D q_dot,
+    the extra output ``g`` = g(q), and the effort limits bound the total tau + g (the wrapper
+    clips tau to -L - g .. L - g; the rate limit acts on tau, as libfranka's limitRate)."""
     nv = task.robot.nv
     if task.torque_rate_limit is not None:
         if not sig.has_input("tau_prev"):
             sig.input("tau_prev", nv, PORT_TAU_PREV)
         if not sig.has_input("dt"):
             sig.input("dt", 1, PORT_DT_RATE)
+    damping = joint_damping(task)
     limited = dataclasses.replace(port, checks=port.checks + ("saturate",),
                                   limits=effort_limits(task), rate_limit=task.torque_rate_limit)
-    sig.output("tau", tau, limited)
-    sig.output("tau_unsaturated", tau, PORT_TAU_UNSATURATED)
-    sig.output("tau_safe", safe_torque(task.robot, q, q_dot, joint_damping(task)), PORT_TAU_SAFE)
+    if task.gravity_in_torque:
+        sig.output("tau", tau, limited)
+        sig.output("tau_unsaturated", tau, PORT_TAU_UNSATURATED)
+        sig.output("tau_safe", safe_torque(task.robot, q, q_dot, damping), PORT_TAU_SAFE)
+        return
+    g = gravity_torque(task.robot, q)
+    sig.output("tau", tau - g, _without_gravity(dataclasses.replace(limited, limit_offset="g")))
+    sig.output("tau_unsaturated", tau - g, _without_gravity(PORT_TAU_UNSATURATED))
+    sig.output("tau_safe", safe_torque(task.robot, q, q_dot, damping, gravity=False),
+               PORT_TAU_SAFE_NO_GRAVITY)
+    sig.output("g", g, PORT_G_ADDED)
 
 
 def build_dynamics(robot: Robot) -> Derived:
@@ -590,6 +632,54 @@ def build_regressor(robot: Robot) -> Derived:
     return sig.function()
 
 
+PORT_LAMBDA_0O = Port("kg, kg m, kg m^2", "Λ_0o", "Fig. 5, 000: Λ_0o = X I_o Xᵀ, "
+                      "X = diag(R, R)", "spatial inertia of the held object (the task's "
+                      "[robot.payload]) at the operational frame's origin, world axes: "
+                      "[[m 1, -m [c]x], [m [c]x, I_c - m [c]x [c]x]], c = R com",
+                      frame=LWA)
+PORT_W_GRAVITY = Port("N, N m", "w_o", "w_o = [m g; (R com) x m g]", "wrench of gravity on "
+                      "the held object about the operational frame's origin, world axes "
+                      "(the arm holds the object at rest with -w_o)", frame=LWA)
+
+
+def payload_inertia(payload: Payload, R: cs.SX) -> cs.SX:
+    """Λ_0o (6 x 6): the payload's spatial inertia (mass m, com c_f and I_c about the com, in
+    operational-frame coordinates) at the frame origin in world axes, linear first:
+    X I_f Xᵀ with I_f = [[m 1, -m [c_f]x], [m [c_f]x, I_c - m [c_f]x [c_f]x]], X = diag(R, R)
+    (Featherstone (2.63); pinocchio.Inertia.se3Action(SE3(R, 0)).matrix())."""
+    c = cs.mtimes(R, sx(np.reshape(payload.com, (3, 1))))
+    cx = cs.skew(c)
+    I_c = cs.mtimes(cs.mtimes(R, sx(np.asarray(payload.inertia, dtype=float))), R.T)
+    m = payload.mass
+    return cs.vertcat(cs.horzcat(m * cs.SX.eye(3), -m * cx),
+                      cs.horzcat(m * cx, I_c - m * cs.mtimes(cx, cx)))
+
+
+def requires_payload(task: Task) -> None:
+    """The precondition of ``payload``: a [robot.payload] table."""
+    if task.robot.payload is None:
+        raise TaskError(f"{task.functions_field}: 'payload' needs a [robot.payload] table")
+
+
+def build_payload(task: Task) -> Derived:
+    """payload(q[nq]) -> (Lambda_0o[6x6], w_gravity[6]): the held object's spatial inertia at
+    the operational frame, LWA (``payload_inertia``; the input Lambda_0o of force_loop, Fig. 5,
+    000) and gravity's wrench on it, from the task's [robot.payload]; force_loop keeps
+    Lambda_0o as an input for a payload that changes at run time."""
+    robot = task.robot
+    payload = robot.payload
+    if payload is None:
+        raise TaskError("payload needs a [robot.payload] table")
+    sig = Signature("payload")
+    q = sig.input("q", robot.nq, PORT_Q)
+    R = SymbolicRobot(robot, q).frame_placement().R
+    g = sx(np.asarray(robot.model.gravity.linear, dtype=float).reshape(3, 1)) * payload.mass
+    c = cs.mtimes(R, sx(np.reshape(payload.com, (3, 1))))
+    sig.output("Lambda_0o", payload_inertia(payload, R), PORT_LAMBDA_0O)
+    sig.output("w_gravity", cs.vertcat(g, cs.cross(c, g)), PORT_W_GRAVITY)
+    return sig.function()
+
+
 def _on_robot(builder: Callable[[Robot], Derived]) -> Callable[[Task], Derived]:
     """A robot-only builder as a task builder (these functions need only ``task.robot``)."""
     def build(task: Task) -> Derived:
@@ -603,4 +693,5 @@ DERIVATIONS = (
     Derivation("coriolis", _on_robot(build_coriolis), __name__),
     Derivation("euler_pose", _on_robot(build_euler_pose), __name__),
     Derivation("regressor", _on_robot(build_regressor), __name__),
+    Derivation("payload", build_payload, __name__, requires_payload),
 )

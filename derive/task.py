@@ -17,6 +17,8 @@ Schema (every key is checked; an unknown key is an error, so that a typo cannot 
                                        #   one number or { joint = value } (default: 20/s M_ii)
     torque_rate_limit = 1000.0         # optional: N m/s|N/s; adds the inputs tau_prev and dt to
                                        #   every torque command (libfranka: 1000 N m/s)
+    gravity_in_torque = false          # optional: bool, default true; false: every torque omits
+                                       #   g(q), which the robot adds (libfranka), output g
 
     [robot.payload]                    # optional: rigid body held by the operational frame
     mass = 0.4                         # kg
@@ -81,7 +83,8 @@ NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 _TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "environment",
              "safety", "codegen"}
 _ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload",
-               "effort_limits", "damping", "torque_rate_limit"}
+               "effort_limits", "damping", "torque_rate_limit",
+               "gravity_in_torque"}  # bool, default true: false, torques without g(q) (libfranka)
 _PAYLOAD_KEYS = {"mass", "com", "inertia"}
 _CODEGEN_KEYS = {"functions"}
 _SAFETY_KEYS = {"residual_tolerance"}
@@ -108,6 +111,7 @@ class Task:
     effort_limits: tuple[tuple[str, float], ...] = ()  # (joint, N m|N): overrides the URDF
     damping: float | tuple[tuple[str, float], ...] | None = None  # D of tau_safe; None: default
     torque_rate_limit: float | None = None  # N m/s|N/s; None: no rate limit
+    gravity_in_torque: bool = True  # False: every torque omits g(q), the robot adds it (libfranka)
     residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
 
     @property
@@ -200,7 +204,8 @@ def _per_joint(value: Any, what: str, robot: Robot, path: Path, positive: bool
 
 
 def _saturation(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, Any]:
-    """The [robot] keys of the torque commands: effort_limits, damping, torque_rate_limit."""
+    """The [robot] keys of the torque commands: effort_limits, damping, torque_rate_limit,
+    gravity_in_torque."""
     result: dict[str, Any] = {}
     if "effort_limits" in table:
         result["effort_limits"] = _per_joint(table["effort_limits"], "robot.effort_limits",
@@ -221,6 +226,8 @@ def _saturation(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, An
             raise TaskError(f"{path}: field 'robot.torque_rate_limit' must be > 0 and finite, "
                             f"got {table['torque_rate_limit']!r}")
         result["torque_rate_limit"] = number
+    if "gravity_in_torque" in table:
+        result["gravity_in_torque"] = _get(table, "gravity_in_torque", bool, "robot.", path)
     return result
 
 
