@@ -30,6 +30,7 @@
 //
 //   make -C examples/libfranka_callback        # c++ -std=c++17, the generated C as C99
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -170,14 +171,25 @@ int main() {
   HybridController controller{Gains{}};
   franka::RobotState state;
   uint64_t period_ms = 0;
+  long ticks = 0;
+  double total_us = 0.0, worst_us = 0.0;
   while (read(state.q) && read(state.dq) && read(state.O_F_ext_hat_K) && read(state.O_T_EE) &&
          std::cin >> period_ms) {
+    const auto start = std::chrono::steady_clock::now();
     const franka::Torques torques = controller(state, franka::Duration(period_ms));
+    const double us = std::chrono::duration<double, std::micro>(
+        std::chrono::steady_clock::now() - start).count();
+    total_us += us;
+    worst_us = us > worst_us ? us : worst_us;
+    ++ticks;
     for (double t : torques.tau_J) std::printf("%.17g ", t);
     std::printf("%d", controller.last_status());
     for (double a : controller.alpha_meas()) std::printf(" %.17g", a);
     std::printf("\n");
     std::fflush(stdout);
   }
+  if (ticks > 0)  // the callback alone (libfranka's deadline: 1 ms per tick, all included)
+    std::fprintf(stderr, "%ld ticks: callback mean %.2f us, worst %.2f us\n", ticks,
+                 total_us / ticks, worst_us);
   return 0;
 }
