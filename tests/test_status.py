@@ -541,8 +541,10 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
 @pytest.mark.parametrize(("task", "fn_name"), _functions(_has_saturate))
 def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
     """An input scaled up until the law asks for more than the effort limits -> SATURATED
-    (+3), tau = clip(tau_unsaturated, -limit, limit) entry by entry, at least one entry at its
-    limit, the other outputs kept and no exception (both call paths)."""
+    (+3), tau = clip(tau_unsaturated, -limit, limit) entry by entry (with a limit_offset o, the
+    gravity the robot adds: the total tau + o within the limits, tau = clip(tau_unsaturated,
+    -limit - o, limit - o)), at least one entry at its limit, the other outputs kept and no
+    exception (both call paths)."""
     fn = function(task, fn_name)
     spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
     limits = np.array([np.inf if x is None else x for x in spec["limits"]])
@@ -561,8 +563,10 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
                 if (fn.last_status not in [CODE["SATURATED"]] + _degraded_by_state(fn.spec)
                         or np.array_equal(tau, law)):
                     continue
-                assert np.array_equal(tau, np.clip(law, -limits, limits))
-                assert (np.abs(law) > limits).any() and (np.abs(tau) <= limits).all()
+                offset = out[spec["limit_offset"]] if "limit_offset" in spec else 0.0
+                assert np.array_equal(tau, np.clip(law, -limits - offset, limits - offset))
+                assert (np.abs(law + offset) > limits).any()
+                assert (np.abs(tau + offset) <= limits * (1 + 1e-15)).all()
                 status, _ = c_batch(task, fn, [scaled])
                 assert status.tolist() == [fn.last_status]
                 return
@@ -624,6 +628,7 @@ NO_OVERFLOW = {
     ("panda", "euler_pose"), ("ur5", "euler_pose"),  # q enters through sin and cos only
     ("hand_pen", "grasp"),
     ("panda_push", "contact"),
+    ("panda_rod_franka", "payload"),  # q enters through sin and cos only
     ("ur5_figure8", "surface"), ("ur5_figure8", "surface_coordinates"),
     ("ur5_sphere", "surface_coordinates"),
     # paper 003: a plane's Gamma is affine in s (T constant, T_dot s_dot = 0, n_E linear); the

@@ -8,6 +8,7 @@ its torques plus g(q) must be panda_rod's, saturation included.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import shutil
 import subprocess
@@ -20,7 +21,8 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.models import Payload
-from hybridgen.derive.robot import effort_limits, joint_damping, payload_inertia
+from hybridgen.derive.ports import Signature
+from hybridgen.derive.robot import PORT_TAU, effort_limits, joint_damping, payload_inertia
 from hybridgen.derive.schemes import check_task
 from hybridgen.derive.task import TaskError, load_task
 from hybridgen.runtime import load
@@ -223,3 +225,30 @@ def test_libfranka_callback_matches_the_python_runtime(franka, tmp_path, monkeyp
     alpha_d = plant_loop.ALPHA_D
     assert np.abs(log["alpha"][100:] - alpha_d).max() <= 0.01 * alpha_d.max()
     assert np.abs(log["alpha_meas"][1:] - log["alpha"][:-1]).max() <= 1e-3
+
+
+def test_a_limit_offset_must_name_an_output_of_its_shape():
+    """Signature refuses a limit_offset that names no output, one of another shape, or one on
+    a port that is not a saturate output."""
+
+    limited = dataclasses.replace(PORT_TAU, checks=("saturate",), limits=(1.0, 1.0),
+                                  limit_offset="g")
+    for offset in (None, cs.SX.zeros(3)):
+        sig = Signature("probe")
+        x = sig.input("x", 2, PORT_TAU)
+        sig.output("tau", x, limited)
+        if offset is not None:
+            sig.output("g", offset, PORT_TAU)
+        with pytest.raises(ValueError, match="limit_offset 'g' of 'tau' must be an output"):
+            sig.function()
+    sig = Signature("probe")
+    x = sig.input("x", 2, PORT_TAU)
+    sig.output("tau", x, dataclasses.replace(PORT_TAU, limit_offset="g"))
+    sig.output("g", x, PORT_TAU)
+    with pytest.raises(ValueError, match="on a saturate output"):
+        sig.function()
+    ok = Signature("probe")
+    x = ok.input("x", 2, PORT_TAU)
+    ok.output("tau", x, limited)
+    ok.output("g", 2 * x, PORT_TAU)
+    assert ok.function().fn.name_out() == ["tau", "g"]
