@@ -126,6 +126,8 @@ def test_manifest_and_header_say_which_convention(franka, default):
     header = (module.folder / "panda_rod_franka.h").read_text()
     assert "effort limits on tau + g (the total torque): 87.0, 87.0" in header
     assert "WITHOUT gravity (gravity_in_torque = false)" in header
+    assert "This task has [robot] gravity_in_torque = false" in header
+    assert "This task has" not in (base.folder / "panda_rod.h").read_text()
     source = (module.folder / "panda_rod_franka.c").read_text()
     assert "if (v < -limit[k] - out->g[k]) v = -limit[k] - out->g[k];" in source
 

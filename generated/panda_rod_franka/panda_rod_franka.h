@@ -48,8 +48,12 @@
  * entry to +-its effort limit (the task's [robot] effort_limits, else the URDF's; the array in
  * the doc block) and, where the task sets a torque_rate_limit, first to tau_prev +- rate * dt
  * (inputs tau_prev and dt), returning SATURATED when it clipped; tau_unsaturated holds the
- * law's value. Such a function also outputs tau_safe = g(q) - D q_dot (gravity compensation and
- * joint damping D from the task): on every refusal where q is finite with unit (cos, sin) pairs
+ * law's value.
+ * This task has [robot] gravity_in_torque = false (libfranka's convention): every torque
+ * command omits g(q), which the robot adds; the output g = g(q) is the gravity it adds, the
+ * effort limits bound the total tau + g (tau clipped to -limit - g .. limit - g) and
+ * tau_safe = -D q_dot. Such a function also outputs tau_safe (joint damping D from the task):
+ * on every refusal where q is finite with unit (cos, sin) pairs
  * and q_dot is finite, tau_safe is the one output not zeroed (computed by a second small
  * kernel, <fn>_safe, from q and q_dot alone). A control loop applies tau on a status >= 0 and
  * tau_safe on a negative one (examples/embed).
