@@ -12,7 +12,11 @@ Dynamics Algorithms* and matching Pinocchio's conventions and results (tests/tes
   skew-symmetric;
 - ``euler_pose``: X = [x; gamma] with roll-pitch-yaw gamma, P with Y = P Xdot, analytical J_A;
 - ``torque_regressor``: Y(q, q_dot, q_ddot) with tau = Y pi over the 10 inertial parameters
-  per body.
+  per body;
+- ``torque_command``: every law's torque output with its saturation and tau_safe, with or
+  without g(q) (``[robot] gravity_in_torque``; docs/integration.md);
+- ``payload_inertia``: Lambda_0o, the held object's spatial inertia at the operational frame
+  (the ``payload`` function, with gravity's wrench on it).
 
 Configuration q has Pinocchio's layout (nq entries; a continuous joint contributes cos and sin),
 velocities and torques have nv entries. Derivatives with respect to "q" are taken along the
