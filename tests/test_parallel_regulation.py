@@ -102,7 +102,7 @@ def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = N
     """The paper's law in numpy: (48), (48) + (66), or (69) with (68), (70), (83)."""
     kP, kD, kF, kI = (inp[k].item() for k in ("k_P", "k_D", "k_F", "k_I"))
     z, dt = inp["z"], inp["dt"].item()
-    delta_f = inp["f_d"] + inp["f_meas"]  # f = -f_meas
+    delta_f = inp["f_d"] - inp["f_meas"]  # f = f_meas
     iota = z[:3]
     out: dict[str, np.ndarray] = {"delta_f": delta_f, "x": t.x}
     if kind == "parallel_output_feedback":
@@ -263,7 +263,7 @@ def one(x: float) -> np.ndarray:
 
 @pytest.mark.parametrize("name", TASKS)
 def test_filter_initialisation_makes_71_hold_at_every_tick(name, tasks, modules):
-    """Along a seeded joint path with f_meas = −K (x − x_0): e = −α φ + β Δf + K v stays 0 to
+    """Along a seeded joint path with f_meas = K (x − x_0): e = −α φ + β Δf + K v stays 0 to
     1e-12 from z0 of parallel_output_feedback_init (φ(0) = (β/α) Δf(0)), while the printed
     φ(0) = β Δf(0) leaves e_k = aᵏ β (1 − α) Δf(0), a = exp(−α dt): (71) fails (erratum)."""
     task, mod = tasks[name], modules[name]
@@ -281,23 +281,23 @@ def test_filter_initialisation_makes_71_hold_at_every_tick(name, tasks, modules)
                 **({"k_N": one(D_N)} if robot.nv > 3 else {}))
     alpha, beta = 150.0, 90.0
     filt = dict(alpha=one(alpha), beta=one(beta))
-    f_meas0 = -K @ (x_first - x0)
+    f_meas0 = K @ (x_first - x0)
     z_good = mod["parallel_output_feedback_init"](q=q0, f_d=f_d, f_meas=f_meas0, **filt)["z0"]
     z_printed = z_good.copy()
-    z_printed[6:9] = beta * (f_d + f_meas0)
+    z_printed[6:9] = beta * (f_d - f_meas0)
     a = np.exp(-alpha * DT)
-    e_printed0 = beta * (1 - alpha) * (f_d + f_meas0)
+    e_printed0 = beta * (1 - alpha) * (f_d - f_meas0)
     q = q0.copy()
     worst = 0.0
     for step in range(50):
-        f_meas = -K @ (terms(robot.model, robot.frame_id, q).x - x0)
+        f_meas = K @ (terms(robot.model, robot.frame_id, q).x - x0)
         outs = []
         for z in (z_good, z_printed):
             outs.append(mod["parallel_output_feedback"](q=q, q_dot=np.zeros(robot.nv),
                                                         f_meas=f_meas, z=z, **base, **filt))
         e_good, e_printed = (-alpha * z[6:9] + beta * o["delta_f"] + K @ o["v"]
                              for z, o in zip((z_good, z_printed), outs, strict=True))
-        worst = max(worst, np.linalg.norm(e_good) / (beta * np.linalg.norm(f_d + f_meas0)))
+        worst = max(worst, np.linalg.norm(e_good) / (beta * np.linalg.norm(f_d - f_meas0)))
         np.testing.assert_allclose(e_printed, a ** step * e_printed0, rtol=1e-6,
                                    atol=1e-9 * np.linalg.norm(e_printed0))
         z_good, z_printed = outs[0]["z_next"], outs[1]["z_next"]
@@ -307,14 +307,14 @@ def test_filter_initialisation_makes_71_hold_at_every_tick(name, tasks, modules)
 
 
 def test_init_helper_matches_the_rule(tasks, modules):
-    """z0 = (0, x(q), (β/α)(f_d + f_meas)[, q])."""
+    """z0 = (0, x(q), (β/α)(f_d − f_meas)[, q])."""
     for name in TASKS:
         task, fn = tasks[name], modules[name]["parallel_output_feedback_init"]
         q = Q_REF[name]
         f_d, f_meas = np.array([1.0, 2.0, 3.0]), np.array([-0.5, 0.2, 4.0])
         z0 = fn(q=q, f_d=f_d, f_meas=f_meas, alpha=one(4.0), beta=one(3.0))["z0"]
         x = terms(task.robot.model, task.robot.frame_id, q).x
-        expected = np.concatenate([np.zeros(3), x, 0.75 * (f_d + f_meas)]
+        expected = np.concatenate([np.zeros(3), x, 0.75 * (f_d - f_meas)]
                                   + ([q] if task.robot.nv > 3 else []))
         np.testing.assert_allclose(z0, expected, rtol=1e-14, atol=1e-15)
 
@@ -498,7 +498,7 @@ def closed_loop(fn, model: pin.Model, frame: int, plane: Plane, q0: np.ndarray, 
 
     for _ in range(int(round(duration / DT))):
         x, _, f = contact(q)
-        out = fn(q=q, q_dot=v, f_meas=-f, z=z, **fixed)
+        out = fn(q=q, q_dot=v, f_meas=f, z=z, **fixed)
         tau, z = out["tau"], out["z_next"]
         for _ in range(SUBSTEPS):
             _, J, f = contact(q)
@@ -656,7 +656,7 @@ def test_adaptive_law_cancels_the_cross_term_of_67(name, tasks, modules):
         iota = rng.uniform(-5, 5) * n
         nu, delta = rng.uniform(0.1, 2), rng.uniform(0.5, 10)
         inp = random_inputs("parallel_pid_adaptive_gravity", task, rng, q)
-        inp.update(x_d=x_d, f_d=f_d * n, f_meas=-k * n * (n @ (t.x - x0)),
+        inp.update(x_d=x_d, f_d=f_d * n, f_meas=k * n * (n @ (t.x - x0)),
                    z=np.concatenate([iota, inp["z"][3:]]), nu=one(nu), delta=one(delta),
                    **_scalars(GAINS))
         out = fn(**inp)

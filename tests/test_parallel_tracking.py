@@ -74,10 +74,10 @@ def numpy_inverse_dynamics(ref, q_dot, inp) -> tuple[np.ndarray, np.ndarray]:
     """(17), (19)–(21) with f = −f_meas, Δf = f_d − f: (u, a)."""
     g = {k: inp[k].item() for k in ID_GAINS}
     x_dot = ref.J @ q_dot
-    delta_f = inp["f_d"] + inp["f_meas"]
+    delta_f = inp["f_d"] + (-inp["f_meas"])
     a = inp["x_d_ddot"] + (g["k_D"] * (inp["x_d_dot"] - x_dot) + g["k_P"] * (inp["x_d"] - ref.x)
                            + g["k_F"] * delta_f + g["k_I"] * inp["z"]) / g["m_d"]
-    u = ref.B @ a + ref.C @ x_dot + ref.mu_N + ref.g - inp["f_meas"]
+    u = ref.B @ a + ref.C @ x_dot + ref.mu_N + ref.g - (-inp["f_meas"])
     return u, a
 
 
@@ -87,7 +87,7 @@ def numpy_reference(ref, q_dot, inp, sign: float = 1.0):
     l1, l2 = sign * inp["lambda_1"].item(), sign * inp["lambda_2"].item()
     x_dot = ref.J @ q_dot
     r = inp["x_d_dot"] + l1 * (inp["x_d"] - ref.x) + l2 * inp["z"][:3]
-    r_dot = inp["x_d_ddot"] + l1 * (inp["x_d_dot"] - x_dot) + l2 * (inp["f_d"] + inp["f_meas"])
+    r_dot = inp["x_d_ddot"] + l1 * (inp["x_d_dot"] - x_dot) + l2 * (inp["f_d"] + (-inp["f_meas"]))
     return r, r_dot, x_dot - r
 
 
@@ -95,7 +95,7 @@ def numpy_passivity(ref, q_dot, inp, sign: float = 1.0) -> np.ndarray:
     """(28): u = B ṙ + C r + μ_N + g − k_D (ẋ − r) + f, f = −f_meas."""
     r, r_dot, e = numpy_reference(ref, q_dot, inp, sign)
     return (ref.B @ r_dot + ref.C @ r + ref.mu_N + ref.g - inp["k_D"].item() * e
-            - inp["f_meas"])
+            - (-inp["f_meas"]))
 
 
 @pytest.mark.parametrize("name", list(CASES))
@@ -117,9 +117,9 @@ def test_inverse_dynamics_law_is_17_19_21_and_closes_the_loop_18(name, tasks, mo
         worst = max(worst, rel_err(out["tau_unsaturated"], tau), rel_err(out["u"], u),
                     rel_err(out["a"], a))
         np.testing.assert_allclose(out["z_next"], inp["z"] + 1e-3 * (inp["f_d"]
-                                                                     + inp["f_meas"]),
+                                                                     + (-inp["f_meas"])),
                                    rtol=1e-14)
-        q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ inp["f_meas"])
+        q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ (-inp["f_meas"]))
         loop = max(loop, rel_err(ref.J @ q_ddot + ref.J_dot_q_dot, out["a"]))
         assert out["gain_margin"].item() == pytest.approx(100.0 * 0.5 / 20.0 - 1, rel=1e-15)
     record_error(name, "parallel_inverse_dynamics", worst, STATES)
@@ -145,7 +145,7 @@ def test_passivity_law_is_28_42_43_and_closes_the_loop_32(name, tasks, modules):
         worst = max(worst, rel_err(out["tau_unsaturated"],
                                    ref.J.T @ u + null_space_damping(ref, q_dot)),
                     rel_err(out["r"], r), rel_err(out["r_dot"], r_dot), rel_err(out["e"], e))
-        q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ inp["f_meas"])
+        q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ (-inp["f_meas"]))
         e_dot = ref.J @ q_ddot + ref.J_dot_q_dot - r_dot
         residual = ref.B @ e_dot + ref.C @ e + PB_GAINS["k_D"] * e
         loop = max(loop, np.linalg.norm(residual) / np.linalg.norm(PB_GAINS["k_D"] * e))
@@ -153,7 +153,7 @@ def test_passivity_law_is_28_42_43_and_closes_the_loop_32(name, tasks, modules):
             other = fn(q=q, q_dot=q_dot, **{**inp, "k_N": np.array([5 * K_N])})
             assert rel_err(other["tau_unsaturated"], out["tau_unsaturated"]) > 1e-4
             q_ddot2 = pin.aba(model, data, q, q_dot,
-                              other["tau_unsaturated"] + ref.J.T @ inp["f_meas"])
+                              other["tau_unsaturated"] + ref.J.T @ (-inp["f_meas"]))
             assert rel_err(ref.J @ q_ddot2, ref.J @ q_ddot) < 1e-10
     record_error(name, "parallel_passivity", worst, STATES)
     record_error(name, "closed loop (32)", loop, STATES)
@@ -207,10 +207,10 @@ def test_adaptive_law_is_29_41(tasks, modules):
         r, r_dot, e = numpy_reference(ref, q_dot, inp)
         ref_hat = reference(hat, frame, q, q_dot)
         u = (ref_hat.B @ r_dot + ref_hat.C @ r + ref_hat.g - PB_GAINS["k_D"] * e
-             - inp["f_meas"])
+             - (-inp["f_meas"]))
         Y = regressor_columns(model, frame, q, q_dot, r, r_dot)
         pi_hat_dot = -np.linalg.solve(Gamma, Y.T @ e)
-        z_next = np.concatenate([inp["z"][:3] + 1e-3 * (inp["f_d"] + inp["f_meas"]),
+        z_next = np.concatenate([inp["z"][:3] + 1e-3 * (inp["f_d"] + (-inp["f_meas"])),
                                  pi_hat + 1e-3 * pi_hat_dot])
         worst = max(worst, rel_err(out["u"], u), rel_err(out["tau_unsaturated"], ref.J.T @ u),
                     rel_err(out["pi_hat_dot"], pi_hat_dot), rel_err(out["z_next"], z_next))
@@ -361,7 +361,7 @@ def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks,
         fixed["k_N"] = np.array([K_N])
 
     def law(q, v, f_meas, z):
-        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+        out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
         return out["tau"], out["z_next"]
 
     xs, fs = simulate(task, plane, law, q0, np.zeros(3), 400)
@@ -388,7 +388,7 @@ def test_passivity_law_regulates_the_force_and_settles_at_44(name, tasks, module
         fixed["k_N"] = np.array([K_N])
 
     def law(q, v, f_meas, z):
-        out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+        out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
         return out["tau"], out["z_next"]
 
     xs, fs = simulate(task, plane, law, q0, np.zeros(3), 800)
@@ -414,7 +414,7 @@ def test_the_printed_42_with_delta_desired_minus_actual_diverges(tasks):
 
     def printed(q, v, f_meas, z):
         ref = reference(model, frame, q, v)
-        u = numpy_passivity(ref, v, {**fixed, "f_meas": f_meas, "z": z}, sign=-1.0)
+        u = numpy_passivity(ref, v, {**fixed, "f_meas": -f_meas, "z": z}, sign=-1.0)
         return np.clip(ref.J.T @ u, -limit, limit), z + 1e-3 * (f_d + f_meas)
 
     n = plane.n
@@ -451,7 +451,7 @@ def test_the_margin_of_the_inverse_dynamics_law_separates_stable_from_unstable(t
             assert not unstable
 
             def law(q, v, f_meas, z, fixed=fixed, margin=margin):
-                out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+                out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
                 assert out["gain_margin"].item() == pytest.approx(margin, rel=1e-14)
                 return out["tau"], out["z_next"]
         else:
@@ -466,7 +466,7 @@ def test_the_margin_of_the_inverse_dynamics_law_separates_stable_from_unstable(t
 
             def law(q, v, f_meas, z, fixed=fixed):
                 ref = reference(model, frame, q, v)
-                u, _ = numpy_inverse_dynamics(ref, v, {**fixed, "f_meas": f_meas, "z": z})
+                u, _ = numpy_inverse_dynamics(ref, v, {**fixed, "f_meas": -f_meas, "z": z})
                 return np.clip(ref.J.T @ u, -limit, limit), z + 1e-3 * (f_d + f_meas)
 
         _, fs = simulate(task, plane, law, q0, np.zeros(3), 800)
@@ -500,7 +500,7 @@ def test_adaptive_law_decreases_V_with_an_unknown_payload(tasks, modules):
         V[gamma] = []
 
         def law(q, v, f_meas, z, fixed=fixed, Gamma=Gamma, values=V[gamma]):
-            out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+            out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
             e, pi_tilde = out["e"], z[3:] - pi_plant
             values.append(0.5 * e @ reference(plant, frame, q, v).B @ e
                           + 0.5 * pi_tilde @ Gamma @ pi_tilde)
@@ -528,7 +528,7 @@ def test_the_null_space_gravity_torque_keeps_the_pandas_self_motion_at_rest(task
     speeds: dict[bool, list[float]] = {True: [], False: []}
     for with_gravity in (True, False):
         def law(q, v, f_meas, z, with_gravity=with_gravity):
-            out = fn(q=q, q_dot=v, f_meas=f_meas, z=z, **fixed)
+            out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
             speeds[with_gravity].append(float(np.linalg.norm(v)))
             if with_gravity:
                 return out["tau"], out["z_next"]

@@ -2,9 +2,10 @@
 
 The task point is the operational frame's origin x = k(q) (3, world), ẋ = J_A q̇ (3) with J_A the
 linear rows of the LOCAL_WORLD_ALIGNED frame Jacobian (3 x nv). Signs: f in (1) and (14) is the
-force the robot exerts on the environment; the sensor input ``f_meas`` is the force the
-environment exerts on the robot, f = −f_meas, so Δf = f_d − f = f_d + f_meas (the convention
-after (21), Δx = x_d − x, which (48)–(83) keep). Generated functions (state z → z_next, dt):
+force the robot exerts on the environment, and so is the input ``f_meas`` (the project's
+convention for every measured contact force, docs/conventions.md), so Δf = f_d − f_meas (the
+convention after (21), Δx = x_d − x, which (48)–(83) keep). Generated functions (state z →
+z_next, dt):
 
 - ``parallel_pid``                   (48) with a user-given gravity estimate ĝ = G θ̂ (13): θ̂ =
                                      the model's θ is the perfect case (44), (47), any other θ̂
@@ -40,7 +41,7 @@ check ``condition``: outside (<= 0) the call returns INVALID_INPUT. dt has the c
 
 Sampling: ι and θ̂ by forward Euler (the law at tick k uses z_k); the filters (68), (70) by their
 exact zero-order-hold discretisation a = exp(−α dt), under which −α φ + β Δf + K v = 0 holds at
-every tick when it holds at the first (f_meas = −K (x − x_0)): (71) in discrete time.
+every tick when it holds at the first (f_meas = K (x − x_0)): (71) in discrete time.
 
 The robot terms: G from derive/task_space.py (``joint_gravity_regressor``); x, J_A, g and the
 factorisations of M and J_A M⁻¹ J_Aᵀ in ``TaskPoint`` (position-level only: the regulators need
@@ -139,9 +140,9 @@ PORT_X_D = Port("m", "x_d", "(48), 002", "desired position of the frame origin (
                 "point)", frame=WORLD)
 PORT_F_D = Port("N", "f_d", "(48), 002", "desired force exerted BY the robot ON the "
                 "environment at the frame origin (f_d = f_d n, constant)", frame=WORLD)
-PORT_F_MEAS = Port("N", "-f", "f = K (x - x_0), (14), 002", "measured contact force exerted BY "
-                   "the environment ON the robot at the frame origin (= -f of (1)); the force "
-                   "error is delta_f = f_d + f_meas", frame=WORLD)
+PORT_F_MEAS = Port("N", "f", "f = K (x - x_0), (14), 002", "measured contact force exerted BY "
+                   "the robot ON the environment at the frame origin (the f of (1)); the force "
+                   "error is delta_f = f_d - f_meas", frame=WORLD)
 PORT_DT = Port("s", "dt", "ι_next = ι + dt Δf", f"sample time, {DT_RANGE[0]!r} <= dt <= "
                f"{DT_MAX!r}", checks=("range",), bounds=(DT_RANGE[0], DT_MAX))
 PORT_Q_DOT_UNUSED = Port("rad/s|m/s", "q̇", PORT_Q_DOT.equation, "joint velocity (nv): read by "
@@ -156,7 +157,7 @@ PORT_PIVOT = Port("1", "", "min_k d_k / max_j |A_jj|", "smallest relative Choles
 PORT_U = Port("N", "u", "(48)/(69), 002", "task-space force of the law; tau = J_A^T (u - g_hat(x))"
               " + g_hat(q) + tau_N", frame=WORLD)
 PORT_X = Port("m", "x", "x = k(q), (2), 002", "position of the frame origin", frame=WORLD)
-PORT_DELTA_F = Port("N", "Δf", "Δf = f_d − f, (21), 002", "force error f_d + f_meas",
+PORT_DELTA_F = Port("N", "Δf", "Δf = f_d − f, (21), 002", "force error f_d - f_meas",
                     frame=WORLD)
 PORT_TAU = Port("N m|N", "τ", "τ = J_Aᵀ u, (4), 002", "joint torque command")
 
@@ -210,7 +211,7 @@ def _z_port(layout: str, equation: str) -> Port:
 
 def _pid_force(c: _Common, x: cs.SX, velocity: cs.SX, iota: cs.SX) -> tuple[cs.SX, cs.SX]:
     """(u − ĝ(x), Δf) of (48)/(69): k_P Δx − k_D v + f_d + k_F Δf + k_I ι."""
-    delta_f = c.f_d + c.f_meas
+    delta_f = c.f_d - c.f_meas
     u = c.k_P * (c.x_d - x) - c.k_D * velocity + c.f_d + c.k_F * delta_f + c.k_I * iota
     return u, delta_f
 
@@ -359,7 +360,7 @@ def build_parallel_output_feedback_init(task: Task) -> Derived:
     f_meas = sig.input("f_meas", M_TASK, PORT_F_MEAS)
     alpha, beta = _filter_inputs(sig)
     x = SymbolicRobot(robot, q).frame_placement().p
-    parts = [cs.SX.zeros(M_TASK), x, beta / alpha * (f_d + f_meas)]
+    parts = [cs.SX.zeros(M_TASK), x, beta / alpha * (f_d - f_meas)]
     if robot.nv > M_TASK:
         parts.append(q)
     sig.output("z0", cs.vertcat(*parts), _z_port(_of_layout(task), "(71), 002 (corrected)"))

@@ -3,10 +3,11 @@
 The task-space model (1) comes from derive/task_space.py (B, C, g, μ_N at (q, q̇)). Sign
 conventions (one for all three laws, the one defined after (21)):
 
-- ``f_meas`` is the force the environment exerts on the robot at the task point (a wrist
-  force sensor's reading, world axes); the paper's f, exerted by the end effector on the
-  environment, is f = −f_meas. ``f_d`` is the desired f (e.g. f_d n to press along n).
-- Δx = x_d − x, Δf = f_d − f = f_d + f_meas; the state z holds ∫ Δf dt, advanced by
+- ``f_meas`` is the paper's f: the force the end effector exerts on the environment at the
+  task point, world axes (the project's convention for every measured contact force,
+  docs/conventions.md: a sensor reading the environment's force on the tool is negated).
+  ``f_d`` is the desired f (e.g. f_d n to press along n).
+- Δx = x_d − x, Δf = f_d − f = f_d − f_meas; the state z holds ∫ Δf dt, advanced by
   z_next = z + Δt Δf (forward Euler).
 
 Laws (τ = J_Aᵀ u (4), then effort saturation and τ_safe: robot.torque_command):
@@ -84,11 +85,11 @@ PORT_X_D_DOT = Port("m/s", "ẋ_d", "(20), (42), 002", "desired velocity", frame
 PORT_X_D_DDOT = Port("m/s^2", "ẍ_d", "(20), (43), 002", "desired acceleration", frame=WORLD)
 PORT_F_D = Port("N", "f_d", "Δf = f_d − f, (21), 002", "desired force exerted BY the robot ON "
                 "the environment (f_d n presses along the plane's normal n)", frame=WORLD)
-PORT_F_MEAS = Port("N", "−f", "f = −f_meas, (14), 002", "measured contact force exerted BY the "
-                   "environment ON the robot at the task point (wrist sensor sign); the paper's "
-                   "f is its opposite", frame=WORLD)
+PORT_F_MEAS = Port("N", "f", "f = K (x − x_0), (14), 002", "measured contact force exerted BY "
+                   "the robot ON the environment at the task point (the paper's f; negate a "
+                   "sensor that reads the environment's force on the tool)", frame=WORLD)
 PORT_Z = Port("N s", "∫Δf", "z = ∫ Δf dt, (21), 002", "integral of the force error "
-              "Delta f = f_d + f_meas (the state)", frame=WORLD)
+              "Delta f = f_d - f_meas (the state)", frame=WORLD)
 PORT_Z_NEXT = Port("N s", "∫Δf", "z_next = z + Δt Δf", "the state at the next sample",
                    frame=WORLD)
 PORT_DT = Port("s", "Δt", "z_next = z + Δt ż", f"sample time, {DT_RANGE[0]!r} <= dt <= "
@@ -97,7 +98,7 @@ PORT_U = Port("N", "u", "τ = J_Aᵀ u, (4), 002", "task-space driving force", f
 PORT_TAU = Port("N m|N", "τ", "τ = J_Aᵀ u (4), + (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) for m < n",
                 "joint torque command")
 PORT_DELTA_X = Port("m", "Δx", "Δx = x_d − x", "position error", frame=WORLD)
-PORT_DELTA_F = Port("N", "Δf", "Δf = f_d − f = f_d + f_meas", "force error", frame=WORLD)
+PORT_DELTA_F = Port("N", "Δf", "Δf = f_d − f = f_d − f_meas", "force error", frame=WORLD)
 PORT_K_N = Port("N m s/rad|N s/m", "k_N", "τ_N = (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇)", "null-space "
                 "joint damping of the self-motion (> 0; redundant arm only)",
                 checks=("positive",))
@@ -133,12 +134,12 @@ class _Common:
 
     @property
     def delta_f(self) -> cs.SX:
-        return self.f_d + self.f_meas
+        return self.f_d - self.f_meas
 
     @property
     def f(self) -> cs.SX:
         """The paper's f (by the robot on the environment)."""
-        return -self.f_meas
+        return self.f_meas
 
 
 def _common(sig: Signature, task: Task, state_size: int) -> _Common:

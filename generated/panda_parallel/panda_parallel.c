@@ -11363,7 +11363,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a358=arg[12]? arg[12][0] : 0;
   a370=arg[5]? arg[5][0] : 0;
   a371=arg[6]? arg[6][0] : 0;
-  a370=(a370+a371);
+  a370=(a370-a371);
   a372=(a358*a370);
   a373=arg[13]? arg[13][0] : 0;
   a374=arg[7]? arg[7][0] : 0;
@@ -11401,7 +11401,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a375=(a375+a376);
   a376=arg[5]? arg[5][1] : 0;
   a379=arg[6]? arg[6][1] : 0;
-  a376=(a376+a379);
+  a376=(a376-a379);
   a380=(a358*a376);
   a381=arg[7]? arg[7][1] : 0;
   a382=(a373*a381);
@@ -11434,7 +11434,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a382=(a382+a383);
   a383=arg[5]? arg[5][2] : 0;
   a367=arg[6]? arg[6][2] : 0;
-  a383=(a383+a367);
+  a383=(a383-a367);
   a250=(a358*a383);
   a386=arg[7]? arg[7][2] : 0;
   a387=(a373*a386);
@@ -15682,7 +15682,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a066*a074);
   a429=(a429-a063);
   a372=(a372+a429);
-  a372=(a372-a379);
+  a372=(a372+a379);
   a379=(a030*a372);
   a429=(a346*a356);
   a063=(a351*a375);
@@ -15786,7 +15786,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a346=(a428*a074);
   a063=(a063-a346);
   a429=(a429+a063);
-  a429=(a429-a371);
+  a429=(a429+a371);
   a371=(a043*a429);
   a379=(a379-a371);
   a371=arg[14]? arg[14][0] : 0;
@@ -15941,7 +15941,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a354=(a325*a074);
   a315=(a315-a354);
   a043=(a043+a315);
-  a043=(a043-a367);
+  a043=(a043+a367);
   a367=(a118*a043);
   a030=(a030-a367);
   a332=(a332*a328);
@@ -17884,7 +17884,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a367=arg[11]? arg[11][0] : 0;
   a368=arg[5]? arg[5][0] : 0;
   a369=arg[6]? arg[6][0] : 0;
-  a368=(a368+a369);
+  a368=(a368-a369);
   a370=(a367*a368);
   a356=(a356+a370);
   a370=(a255*a356);
@@ -17912,7 +17912,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a371=(a371+a374);
   a374=arg[5]? arg[5][1] : 0;
   a375=arg[6]? arg[6][1] : 0;
-  a374=(a374+a375);
+  a374=(a374-a375);
   a376=(a367*a374);
   a371=(a371+a376);
   a376=(a350*a371);
@@ -17936,7 +17936,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a377=(a377+a380);
   a380=arg[5]? arg[5][2] : 0;
   a381=arg[6]? arg[6][2] : 0;
-  a380=(a380+a381);
+  a380=(a380-a381);
   a382=(a367*a380);
   a377=(a377+a382);
   a382=(a376*a377);
@@ -22205,7 +22205,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a373=(a373-a372);
   a063=(a425*a373);
   a370=(a370-a063);
-  a370=(a370-a375);
+  a370=(a370+a375);
   a375=(a030*a370);
   a063=(a346*a356);
   a010=(a351*a371);
@@ -22312,7 +22312,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a360=(a360-a358);
   a010=(a425*a360);
   a063=(a063-a010);
-  a063=(a063-a369);
+  a063=(a063+a369);
   a369=(a043*a063);
   a375=(a375-a369);
   a369=arg[12]? arg[12][0] : 0;
@@ -22470,7 +22470,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a379=(a379-a378);
   a425=(a425*a379);
   a043=(a043-a425);
-  a043=(a043-a381);
+  a043=(a043+a381);
   a381=(a118*a043);
   a030=(a030-a381);
   a332=(a332*a328);
@@ -23355,7 +23355,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a064);
   a065=arg[9]? arg[9][0] : 0;
   a066=arg[4]? arg[4][1] : 0;
-  a064=(a064+a066);
+  a064=(a064-a066);
   a066=(a065*a064);
   a029=(a029+a066);
   a066=arg[10]? arg[10][0] : 0;
@@ -23407,7 +23407,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a051=arg[3]? arg[3][0] : 0;
   a069=(a069+a051);
   a048=arg[4]? arg[4][0] : 0;
-  a051=(a051+a048);
+  a051=(a051-a048);
   a048=(a065*a051);
   a069=(a069+a048);
   a048=arg[5]? arg[5][0] : 0;
@@ -24942,7 +24942,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=arg[3]? arg[3][2] : 0;
   a028=(a028+a040);
   a030=arg[4]? arg[4][2] : 0;
-  a040=(a040+a030);
+  a040=(a040-a030);
   a065=(a065*a040);
   a028=(a028+a065);
   a065=arg[5]? arg[5][2] : 0;
@@ -26493,7 +26493,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=(a040+a065);
   a066=arg[9]? arg[9][0] : 0;
   a067=arg[4]? arg[4][1] : 0;
-  a065=(a065+a067);
+  a065=(a065-a067);
   a067=(a066*a065);
   a040=(a040+a067);
   a067=arg[10]? arg[10][0] : 0;
@@ -26545,7 +26545,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a052=arg[3]? arg[3][0] : 0;
   a071=(a071+a052);
   a049=arg[4]? arg[4][0] : 0;
-  a052=(a052+a049);
+  a052=(a052-a049);
   a049=(a066*a052);
   a071=(a071+a049);
   a049=arg[5]? arg[5][0] : 0;
@@ -28080,7 +28080,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=arg[3]? arg[3][2] : 0;
   a148=(a148+a041);
   a173=arg[4]? arg[4][2] : 0;
-  a041=(a041+a173);
+  a041=(a041-a173);
   a066=(a066*a041);
   a148=(a148+a066);
   a066=arg[5]? arg[5][2] : 0;
@@ -30677,7 +30677,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a035=(a035+a050);
   a051=arg[9]? arg[9][0] : 0;
   a052=arg[4]? arg[4][1] : 0;
-  a050=(a050+a052);
+  a050=(a050-a052);
   a052=(a051*a050);
   a035=(a035+a052);
   a052=arg[10]? arg[10][0] : 0;
@@ -30701,7 +30701,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a060=arg[3]? arg[3][0] : 0;
   a057=(a057+a060);
   a061=arg[4]? arg[4][0] : 0;
-  a060=(a060+a061);
+  a060=(a060-a061);
   a061=(a051*a060);
   a057=(a057+a061);
   a061=arg[5]? arg[5][0] : 0;
@@ -32344,7 +32344,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a137=arg[3]? arg[3][2] : 0;
   a029=(a029+a137);
   a065=arg[4]? arg[4][2] : 0;
-  a137=(a137+a065);
+  a137=(a137-a065);
   a065=(a051*a137);
   a029=(a029+a065);
   a065=arg[5]? arg[5][2] : 0;
@@ -33322,17 +33322,17 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a18=(a18/a25);
   a25=arg[1]? arg[1][0] : 0;
   a07=arg[2]? arg[2][0] : 0;
-  a25=(a25+a07);
+  a25=(a25-a07);
   a25=(a18*a25);
   if (res[0]!=0) res[0][6]=a25;
   a25=arg[1]? arg[1][1] : 0;
   a07=arg[2]? arg[2][1] : 0;
-  a25=(a25+a07);
+  a25=(a25-a07);
   a25=(a18*a25);
   if (res[0]!=0) res[0][7]=a25;
   a25=arg[1]? arg[1][2] : 0;
   a07=arg[2]? arg[2][2] : 0;
-  a25=(a25+a07);
+  a25=(a25-a07);
   a18=(a18*a25);
   if (res[0]!=0) res[0][8]=a18;
   if (res[0]!=0) res[0][9]=a01;

@@ -377,9 +377,9 @@ size_t panda_parallel_gravity_regressor_sizeof(int which);
  *       unit m/s^2; frame: world; symbol x_ddot_d; (20), (43), 002
  *   f_d[3] desired force exerted BY the robot ON the environment (f_d n presses along the plane's normal n)
  *       unit N; frame: world; symbol f_d; Deltaf = f_d - f, (21), 002
- *   f_meas[3] measured contact force exerted BY the environment ON the robot at the task point (wrist sensor sign); the paper's f is its opposite
- *       unit N; frame: world; symbol -f; f = -f_meas, (14), 002
- *   z[3] integral of the force error Delta f = f_d + f_meas (the state)
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the task point (the paper's f; negate a sensor that reads the environment's force on the tool)
+ *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
+ *   z[3] integral of the force error Delta f = f_d - f_meas (the state)
  *       unit N s; frame: world; symbol int Deltaf; z = int  Deltaf dt, (21), 002
  *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol Deltat; z_next = z + Deltat z_dot
@@ -419,7 +419,7 @@ size_t panda_parallel_gravity_regressor_sizeof(int which);
  *   delta_x[3] position error
  *       unit m; frame: world; symbol Deltax; Deltax = x_d - x
  *   delta_f[3] force error
- *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f = f_d + f_meas
+ *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f = f_d - f_meas
  *   z_next[3] the state at the next sample
  *       unit N s; frame: world; symbol int Deltaf; z_next = z + Deltat Deltaf
  *   gain_margin[1] k_D k_F/(m_d k_I) - 1, > 0 inside: (27) Hurwitz for every stiffness k (necessary and sufficient for all k > 0); <= 0 -> STATUS_INVALID_INPUT
@@ -521,9 +521,9 @@ size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
  *       unit m/s^2; frame: world; symbol x_ddot_d; (20), (43), 002
  *   f_d[3] desired force exerted BY the robot ON the environment (f_d n presses along the plane's normal n)
  *       unit N; frame: world; symbol f_d; Deltaf = f_d - f, (21), 002
- *   f_meas[3] measured contact force exerted BY the environment ON the robot at the task point (wrist sensor sign); the paper's f is its opposite
- *       unit N; frame: world; symbol -f; f = -f_meas, (14), 002
- *   z[3] integral of the force error Delta f = f_d + f_meas (the state)
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the task point (the paper's f; negate a sensor that reads the environment's force on the tool)
+ *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
+ *   z[3] integral of the force error Delta f = f_d - f_meas (the state)
  *       unit N s; frame: world; symbol int Deltaf; z = int  Deltaf dt, (21), 002
  *   dt[1] sample time, 1e-06 <= dt <= 0.01
  *       unit s; symbol Deltat; z_next = z + Deltat z_dot
@@ -561,7 +561,7 @@ size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
  *   delta_x[3] position error
  *       unit m; frame: world; symbol Deltax; Deltax = x_d - x
  *   delta_f[3] force error
- *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f = f_d + f_meas
+ *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f = f_d - f_meas
  *   z_next[3] the state at the next sample
  *       unit N s; frame: world; symbol int Deltaf; z_next = z + Deltat Deltaf
  *   pivot_ratio[1] smallest relative Cholesky pivot (M, J_A M^-1 J_A^T; J_A^T J_A for the regressors); below the threshold the call returns STATUS_SINGULAR
@@ -654,8 +654,8 @@ size_t panda_parallel_parallel_passivity_sizeof(int which);
  *       unit m; frame: world; symbol x_d; (48), 002
  *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
  *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
- *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   z[3] controller state: iota = int delta_f dt (3, N s)
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), 002
  *   dt[1] sample time, 1e-06 <= dt <= 0.01
@@ -694,7 +694,7 @@ size_t panda_parallel_parallel_passivity_sizeof(int which);
  *       unit N; frame: world; symbol u; (48)/(69), 002
  *   x[3] position of the frame origin
  *       unit m; frame: world; symbol x; x = k(q), (2), 002
- *   delta_f[3] force error f_d + f_meas
+ *   delta_f[3] force error f_d - f_meas
  *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f, (21), 002
  *   pivot_ratio[1] smallest relative Cholesky pivot of J_A J_A^T (nv = 3) or of M and J_A M^-1 J_A^T (nv > 3); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj|
@@ -780,8 +780,8 @@ size_t panda_parallel_parallel_pid_sizeof(int which);
  *       unit m; frame: world; symbol x_d; (48), 002
  *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
  *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
- *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   z[31] controller state: (iota (3, N s), theta_hat (28, per body m, m c: kg, kg m))
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), (66), 002
  *   dt[1] sample time, 1e-06 <= dt <= 0.01
@@ -824,7 +824,7 @@ size_t panda_parallel_parallel_pid_sizeof(int which);
  *       unit N; frame: world; symbol u; (48)/(69), 002
  *   x[3] position of the frame origin
  *       unit m; frame: world; symbol x; x = k(q), (2), 002
- *   delta_f[3] force error f_d + f_meas
+ *   delta_f[3] force error f_d - f_meas
  *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f, (21), 002
  *   pivot_ratio[1] smallest relative Cholesky pivot of J_A J_A^T (nv = 3) or of M and J_A M^-1 J_A^T (nv > 3); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj|
@@ -912,8 +912,8 @@ size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
  *       unit m; frame: world; symbol x_d; (48), 002
  *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
  *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
- *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   z[16] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N), chi_q (7, rad|m: the same filter on q))
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (68)-(70), 002
  *   dt[1] sample time, 1e-06 <= dt <= 0.01
@@ -956,7 +956,7 @@ size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
  *       unit N; frame: world; symbol u; (48)/(69), 002
  *   x[3] position of the frame origin
  *       unit m; frame: world; symbol x; x = k(q), (2), 002
- *   delta_f[3] force error f_d + f_meas
+ *   delta_f[3] force error f_d - f_meas
  *       unit N; frame: world; symbol Deltaf; Deltaf = f_d - f, (21), 002
  *   pivot_ratio[1] smallest relative Cholesky pivot of J_A J_A^T (nv = 3) or of M and J_A M^-1 J_A^T (nv > 3); below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj|
@@ -1053,8 +1053,8 @@ size_t panda_parallel_parallel_output_feedback_sizeof(int which);
  *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
  *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
  *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the environment ON the robot at the frame origin (= -f of (1)); the force error is delta_f = f_d + f_meas
- *       unit N; frame: world; symbol -f; f = K (x - x_0), (14), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   alpha[1] filter pole (scalar, > 0)
  *       unit 1/s; symbol alpha; (68), (70), 002
  *       checked: positive

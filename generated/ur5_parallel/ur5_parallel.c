@@ -5491,7 +5491,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=arg[12]? arg[12][0] : 0;
   a129=arg[5]? arg[5][0] : 0;
   a130=arg[6]? arg[6][0] : 0;
-  a129=(a129+a130);
+  a129=(a129-a130);
   a131=(a121*a129);
   a132=arg[13]? arg[13][0] : 0;
   a133=arg[7]? arg[7][0] : 0;
@@ -5521,7 +5521,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a134+a135);
   a135=arg[5]? arg[5][1] : 0;
   a138=arg[6]? arg[6][1] : 0;
-  a135=(a135+a138);
+  a135=(a135-a138);
   a139=(a121*a135);
   a140=arg[7]? arg[7][1] : 0;
   a141=(a132*a140);
@@ -5546,7 +5546,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a141=(a141+a142);
   a142=arg[5]? arg[5][2] : 0;
   a126=arg[6]? arg[6][2] : 0;
-  a142=(a142+a126);
+  a142=(a142-a126);
   a098=(a121*a142);
   a145=arg[7]? arg[7][2] : 0;
   a146=(a132*a145);
@@ -6184,7 +6184,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043*a022);
   a098=(a098-a043);
   a131=(a131+a098);
-  a131=(a131-a138);
+  a131=(a131+a138);
   a009=(a009*a131);
   a138=(a109*a119);
   a098=(a114*a134);
@@ -6236,7 +6236,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026*a022);
   a051=(a051-a026);
   a138=(a138+a051);
-  a138=(a138-a130);
+  a138=(a138+a130);
   a083=(a083*a138);
   a009=(a009-a083);
   if (res[0]!=0) res[0][0]=a009;
@@ -6293,7 +6293,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a089=(a089*a022);
   a104=(a104-a089);
   a099=(a099+a104);
-  a099=(a099-a126);
+  a099=(a099+a126);
   a087=(a087*a099);
   a103=(a103-a087);
   if (res[0]!=0) res[0][1]=a103;
@@ -6990,7 +6990,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=arg[11]? arg[11][0] : 0;
   a127=arg[5]? arg[5][0] : 0;
   a128=arg[6]? arg[6][0] : 0;
-  a127=(a127+a128);
+  a127=(a127-a128);
   a129=(a126*a127);
   a119=(a119+a129);
   a129=(a101*a119);
@@ -7010,7 +7010,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a130+a133);
   a133=arg[5]? arg[5][1] : 0;
   a134=arg[6]? arg[6][1] : 0;
-  a133=(a133+a134);
+  a133=(a133-a134);
   a135=(a126*a133);
   a130=(a130+a135);
   a135=(a113*a130);
@@ -7026,7 +7026,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a136=(a136+a139);
   a139=arg[5]? arg[5][2] : 0;
   a140=arg[6]? arg[6][2] : 0;
-  a139=(a139+a140);
+  a139=(a139-a140);
   a141=(a126*a139);
   a136=(a136+a141);
   a141=(a135*a136);
@@ -7685,7 +7685,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a132=(a132-a131);
   a043=(a141*a132);
   a129=(a129-a043);
-  a129=(a129-a134);
+  a129=(a129+a134);
   a009=(a009*a129);
   a134=(a109*a119);
   a043=(a114*a130);
@@ -7740,7 +7740,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123-a121);
   a051=(a141*a123);
   a134=(a134-a051);
-  a134=(a134-a128);
+  a134=(a134+a128);
   a083=(a083*a134);
   a009=(a009-a083);
   if (res[0]!=0) res[0][0]=a009;
@@ -7800,7 +7800,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138+a137);
   a141=(a141*a138);
   a099=(a099+a141);
-  a099=(a099-a140);
+  a099=(a099+a140);
   a087=(a087*a099);
   a103=(a103-a087);
   if (res[0]!=0) res[0][1]=a103;
@@ -8284,7 +8284,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=arg[11]? arg[11][0] : 0;
   a034=arg[5]? arg[5][1] : 0;
   a035=arg[6]? arg[6][1] : 0;
-  a034=(a034+a035);
+  a034=(a034-a035);
   a036=(a033*a034);
   a021=(a021+a036);
   a004=(a004*a030);
@@ -8496,7 +8496,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a077=(a077+a048);
   a048=arg[5]? arg[5][0] : 0;
   a079=arg[6]? arg[6][0] : 0;
-  a048=(a048+a079);
+  a048=(a048-a079);
   a080=(a033*a048);
   a077=(a077+a080);
   a080=(a007*a040);
@@ -8557,7 +8557,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a076=(a076+a022);
   a022=arg[5]? arg[5][2] : 0;
   a059=arg[6]? arg[6][2] : 0;
-  a022=(a022+a059);
+  a022=(a022-a059);
   a033=(a033*a022);
   a076=(a076+a033);
   a037=(a037*a040);
@@ -10037,7 +10037,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a025=(a025-a023);
   a064=(a068*a025);
   a038=(a038-a064);
-  a038=(a038-a035);
+  a038=(a038+a035);
   a035=(a009*a038);
   a064=(a056*a002);
   a037=(a008*a037);
@@ -10188,7 +10188,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a078-a050);
   a186=(a068*a078);
   a037=(a037-a186);
-  a037=(a037-a079);
+  a037=(a037+a079);
   a079=(a008*a037);
   a035=(a035-a079);
   if (res[0]!=0) res[0][0]=a035;
@@ -10302,7 +10302,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a027);
   a068=(a068*a026);
   a002=(a002+a068);
-  a002=(a002-a059);
+  a002=(a002+a059);
   a059=(a058*a002);
   a079=(a079-a059);
   if (res[0]!=0) res[0][1]=a079;
@@ -22562,7 +22562,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08+a17);
   a28=arg[9]? arg[9][0] : 0;
   a29=arg[4]? arg[4][1] : 0;
-  a17=(a17+a29);
+  a17=(a17-a29);
   a29=(a28*a17);
   a08=(a08+a29);
   a29=arg[10]? arg[10][0] : 0;
@@ -22585,7 +22585,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=arg[3]? arg[3][0] : 0;
   a32=(a32+a33);
   a34=arg[4]? arg[4][0] : 0;
-  a33=(a33+a34);
+  a33=(a33-a34);
   a34=(a28*a33);
   a32=(a32+a34);
   a34=arg[5]? arg[5][0] : 0;
@@ -22668,7 +22668,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=arg[3]? arg[3][2] : 0;
   a05=(a05+a22);
   a12=arg[4]? arg[4][2] : 0;
-  a22=(a22+a12);
+  a22=(a22-a12);
   a28=(a28*a22);
   a05=(a05+a28);
   a28=arg[5]? arg[5][2] : 0;
@@ -23254,7 +23254,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a22=(a22+a29);
   a30=arg[9]? arg[9][0] : 0;
   a31=arg[4]? arg[4][1] : 0;
-  a29=(a29+a31);
+  a29=(a29-a31);
   a31=(a30*a29);
   a22=(a22+a31);
   a31=arg[10]? arg[10][0] : 0;
@@ -23277,7 +23277,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=arg[3]? arg[3][0] : 0;
   a35=(a35+a37);
   a38=arg[4]? arg[4][0] : 0;
-  a37=(a37+a38);
+  a37=(a37-a38);
   a38=(a30*a37);
   a35=(a35+a38);
   a38=arg[5]? arg[5][0] : 0;
@@ -23360,7 +23360,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a21=arg[3]? arg[3][2] : 0;
   a53=(a53+a21);
   a02=arg[4]? arg[4][2] : 0;
-  a21=(a21+a02);
+  a21=(a21-a02);
   a30=(a30*a21);
   a53=(a53+a30);
   a30=arg[5]? arg[5][2] : 0;
@@ -24198,7 +24198,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a08=(a08+a25);
   a26=arg[9]? arg[9][0] : 0;
   a27=arg[4]? arg[4][1] : 0;
-  a25=(a25+a27);
+  a25=(a25-a27);
   a27=(a26*a25);
   a08=(a08+a27);
   a27=arg[10]? arg[10][0] : 0;
@@ -24222,7 +24222,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a35=arg[3]? arg[3][0] : 0;
   a32=(a32+a35);
   a36=arg[4]? arg[4][0] : 0;
-  a35=(a35+a36);
+  a35=(a35-a36);
   a36=(a26*a35);
   a32=(a32+a36);
   a36=arg[5]? arg[5][0] : 0;
@@ -24315,7 +24315,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a07=arg[3]? arg[3][2] : 0;
   a12=(a12+a07);
   a38=arg[4]? arg[4][2] : 0;
-  a07=(a07+a38);
+  a07=(a07-a38);
   a38=(a26*a07);
   a12=(a12+a38);
   a38=arg[5]? arg[5][2] : 0;
@@ -24898,17 +24898,17 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11/a17);
   a17=arg[1]? arg[1][0] : 0;
   a12=arg[2]? arg[2][0] : 0;
-  a17=(a17+a12);
+  a17=(a17-a12);
   a17=(a11*a17);
   if (res[0]!=0) res[0][6]=a17;
   a17=arg[1]? arg[1][1] : 0;
   a12=arg[2]? arg[2][1] : 0;
-  a17=(a17+a12);
+  a17=(a17-a12);
   a17=(a11*a17);
   if (res[0]!=0) res[0][7]=a17;
   a17=arg[1]? arg[1][2] : 0;
   a12=arg[2]? arg[2][2] : 0;
-  a17=(a17+a12);
+  a17=(a17-a12);
   a11=(a11*a17);
   if (res[0]!=0) res[0][8]=a11;
   return 0;

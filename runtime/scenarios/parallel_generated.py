@@ -3,11 +3,13 @@ scenarios' controllers: ``GeneratedLaw`` wraps one generated function with its g
 its state as a control loop on a robot would.
 
 Each tick calls ``<task>_<law>_eval`` with (q, q_dot, the reference, f_d, f_meas, z, dt, the
-gains), applies ``tau`` on a status >= 0 and takes ``z_next``; on a refusal it applies the
-documented ``tau_safe`` (g(q) - D q_dot) and keeps z (docs/safety.md), and counts the tick in
-``refused``. ``make_generated(name, arm, reference, ...)`` builds the law of
-``parallel.LAWS`` with the gains of ``parallel`` (runtime/scenarios/parallel.py), so a scenario
-runs the generated C or the numpy reference laws (``parallel_laws``) with the same numbers.
+gains; the generated laws take f_meas as the force the robot exerts on the plane, the
+scenarios' plant reports the plane's force on the robot: the wrapper negates it), applies
+``tau`` on a status >= 0 and takes ``z_next``; on a refusal it applies the documented
+``tau_safe`` (g(q) - D q_dot) and keeps z (docs/safety.md), and counts the tick in ``refused``.
+``make_generated(name, arm, reference, ...)`` builds the law of ``parallel.LAWS`` with the
+gains of ``parallel`` (runtime/scenarios/parallel.py), so a scenario runs the generated C or
+the numpy reference laws (``parallel_laws``) with the same numbers.
 
 Differences from the reference laws, by design of the generated functions (their docstrings):
 the adaptive laws estimate every body's parameters (pi_hat: 10 per body for (41), theta_hat: 4
@@ -71,14 +73,15 @@ class GeneratedLaw:
         if self.init is None:
             return
         names = {p.name for p in self.init.inputs}
-        given = {"q": q, "f_d": self.f_d, "f_meas": f_meas, **self.fixed}
+        given = {"q": q, "f_d": self.f_d, "f_meas": -np.asarray(f_meas), **self.fixed}
         self.z = np.array(self.init(**{k: v for k, v in given.items() if k in names})["z0"])
 
     def tick(self, t: float, q: np.ndarray, q_dot: np.ndarray, f_meas: np.ndarray
              ) -> np.ndarray:
         x_d, x_d_dot, x_d_ddot = self.reference(t)
         given = {"q": q, "q_dot": q_dot, "x_d": x_d, "x_d_dot": x_d_dot,
-                 "x_d_ddot": x_d_ddot, "f_d": self.f_d, "f_meas": f_meas, "z": self.z,
+                 "x_d_ddot": x_d_ddot, "f_d": self.f_d, "f_meas": -np.asarray(f_meas),
+                 "z": self.z,
                  **self.fixed}
         inputs = {p.name: given[p.name] for p in self.fn.inputs}
         try:
