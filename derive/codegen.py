@@ -17,9 +17,14 @@ their ports; ``CodegenContext.add`` registers them; ``finalize`` writes into one
                                <name>_<fn>_workspace* work, int* status);
 
 - ``<name>_casadi.h``  CasADi's raw API (``<name>_<fn>(arg, res, iw, w, mem)``, sparsities);
+- ``<name>_<fn>.casadi``  each function serialized by ``casadi.Function.save`` (the SX
+                       expression the C is generated from, same name, ports and order), for
+                       ``casadi.Function.load`` in an OCP (Opti, acados); the raw kernel, so
+                       without the typed wrapper's input checks, status codes and clipping
+                       (its tau is the law's value before the effort and rate limits);
 - ``manifest.json``    every port (shape, storage, unit, frame, symbol, equation, checks), the
                        contract, the joints with their limits, stack use, tool versions, and
-                       the sha256 of the three C files ("files");
+                       the sha256 of the three C files and of every export ("files");
 - ``manifest.sha256``  the manifest's own sha256 (``runtime.core.integrity``; ``load`` checks
                        both and refuses a mismatch).
 
@@ -155,8 +160,8 @@ class CodegenContext:
 
     def finalize(self, out_dir: str | Path) -> Path:
         """Write the task folder ``out_dir`` (``<name>.c``, ``.h``, ``_casadi.h``,
-        ``manifest.json`` with the C files' sha256 and ``manifest.sha256``, see
-        ``runtime.core.integrity``) as one step: everything is written into a temporary
+        ``<name>_<fn>.casadi``, ``manifest.json`` with their sha256 and ``manifest.sha256``,
+        see ``runtime.core.integrity``) as one step: everything is written into a temporary
         sibling folder, checked (every file there, the manifest parses, the digests match) and
         only then put in place of ``out_dir`` by a rename (an atomic exchange where the system
         has one). A failure or a kill at any point before leaves the old folder as it was."""
@@ -177,7 +182,7 @@ class CodegenContext:
         return out
 
     def _write_folder(self, out: Path) -> None:
-        """Write the four files into ``out`` (a fresh, empty folder)."""
+        """Write the task's files into ``out`` (a fresh, empty folder)."""
         casadi_c, casadi_h = self._casadi_sources()
         entry_points = [reg.fn.name() for reg in self.functions]
         casadi_c = c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points))
@@ -193,7 +198,12 @@ class CodegenContext:
                                      for reg in self.functions})
         context = self._context(stack)
         _write_synced(out / f"{self.name}.h", self._render("task.h.j2", context))
-        manifest = self.manifest(stack, integrity.files_entry(self.name, out))
+        for reg in self.functions:
+            path = out / integrity.CASADI_EXPORT.format(self.name, reg.short)
+            reg.fn.save(str(path))
+            _fsync(path)
+        manifest = self.manifest(stack, integrity.files_entry(
+            self.name, out, [reg.short for reg in self.functions]))
         text = json.dumps(manifest, indent=2, ensure_ascii=False) + "\n"
         _write_synced(out / integrity.MANIFEST, text)
         _write_synced(out / integrity.MANIFEST_DIGEST,
@@ -359,8 +369,8 @@ class CodegenContext:
 
     def manifest(self, stack: stack_usage.StackUsage | None = None,
                  files: Mapping[str, Mapping[str, str]] | None = None) -> dict[str, object]:
-        """The manifest; ``files`` is its "files" entry with the sha256 of each C file
-        (``integrity.files_entry``), names only where not given."""
+        """The manifest; ``files`` is its "files" entry with the sha256 of each C file and
+        CasADi export (``integrity.files_entry``), names only where not given."""
         functions: dict[str, object] = {}
         for reg in self.functions:
             fn = reg.fn
@@ -381,8 +391,8 @@ class CodegenContext:
             "tools": tool_versions(),
             "contract": contract.manifest_entry(),
             "files": dict(files) if files is not None else {
-                role: {"name": pattern.format(self.name)}
-                for role, pattern in integrity.FILE_ROLES.items()},
+                role: {"name": name} for role, name in integrity.file_names(
+                    self.name, [reg.short for reg in self.functions]).items()},
             "stack_usage": {"compiler": stack.compiler if stack else None,
                             "method": "the _eval frame plus the larger of two sums of "
                                       "-fstack-usage frames: <task>_<fn> -> casadi_f<k> -> "
@@ -455,9 +465,9 @@ def _write_synced(path: Path, text: str) -> None:
         os.fsync(f.fileno())
 
 
-def _fsync(folder: Path) -> None:
-    """Flush a folder's entries (its files are flushed as they are written)."""
-    fd = os.open(folder, os.O_RDONLY)
+def _fsync(path: Path) -> None:
+    """Flush a file, or a folder's entries (its files are flushed as they are written)."""
+    fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
     finally:

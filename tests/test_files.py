@@ -56,7 +56,8 @@ def cache(tmp_path, monkeypatch):
 def test_generated_folder_holds_the_digests(task, tmp_path):
     folder = generate(task, tmp_path / TASK)
     assert sorted(snapshot(folder)) == sorted(
-        [f"{TASK}.c", f"{TASK}.h", f"{TASK}_casadi.h", "manifest.json", "manifest.sha256"])
+        [f"{TASK}.c", f"{TASK}.h", f"{TASK}_casadi.h", "manifest.json", "manifest.sha256"]
+        + [f"{TASK}_{fn}.casadi" for fn in task.functions])
     manifest = verified_manifest(folder)
     for entry in manifest["files"].values():
         data = (folder / entry["name"]).read_bytes()
@@ -110,7 +111,8 @@ def test_a_folder_that_fails_its_check_is_not_put_in_place(task, tmp_path, monke
     folder = generate(task, tmp_path / TASK)
     before = snapshot(folder)
     monkeypatch.setattr(integrity, "files_entry",
-                        lambda name, out: {"source": {"name": f"{name}.c", "sha256": "0" * 64}})
+                        lambda name, out, functions: {"source": {"name": f"{name}.c",
+                                                                 "sha256": "0" * 64}})
     with pytest.raises(IntegrityError):
         generate(task, folder)
     assert snapshot(folder) == before and list(tmp_path.iterdir()) == [folder]
@@ -183,8 +185,9 @@ def edit(path: Path, old: str, new: str) -> None:
     path.write_text(text.replace(old, new, 1))
 
 
-@pytest.mark.parametrize("suffix", [".c", ".h", "_casadi.h"])
+@pytest.mark.parametrize("suffix", [".c", ".h", "_casadi.h", "_dynamics.casadi"])
 def test_load_refuses_an_edited_c_file(copy, cache, suffix):
+    """An edited C file or CasADi export (``<task>_<fn>.casadi``) is refused."""
     path = copy / f"{TASK}{suffix}"
     if suffix == ".c":
         edit(path, "9.8100000000000005e+00", "9.7100000000000005e+00")  # gravity
@@ -215,18 +218,22 @@ def test_load_refuses_a_folder_without_its_digests(copy, cache):
     with pytest.raises(IntegrityError, match=r"manifest\.sha256 is missing"):
         load(copy)
     shutil.copy(ROOT / "generated" / TASK / "manifest.sha256", copy)
-    (copy / f"{TASK}_casadi.h").unlink()
-    with pytest.raises(IntegrityError, match=rf"{TASK}_casadi\.h is missing"):
-        load(copy)
+    for name in (f"{TASK}_casadi.h", f"{TASK}_dynamics.casadi"):
+        (copy / name).unlink()
+        with pytest.raises(IntegrityError, match=rf"{name.replace('.', '[.]')} is missing"):
+            load(copy)
+        shutil.copy(ROOT / "generated" / TASK / name, copy)
 
 
-def test_load_refuses_a_resealed_manifest_that_drops_a_digest(copy, cache):
+@pytest.mark.parametrize(("role", "name"), [("source", f"{TASK}.c"),
+                                          ("casadi_dynamics", f"{TASK}_dynamics.casadi")])
+def test_load_refuses_a_resealed_manifest_that_drops_a_digest(copy, cache, role, name):
     manifest = json.loads((copy / "manifest.json").read_text())
-    del manifest["files"]["source"]["sha256"]
+    del manifest["files"][role]["sha256"]
     text = json.dumps(manifest).encode()
     (copy / "manifest.json").write_bytes(text)
     (copy / "manifest.sha256").write_text(integrity.digest_line(text))
-    with pytest.raises(IntegrityError, match=rf"no sha256 for source {TASK}\.c"):
+    with pytest.raises(IntegrityError, match=rf"no sha256 for {role} {name.replace('.', '[.]')}"):
         load(copy)
 
 

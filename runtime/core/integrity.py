@@ -1,15 +1,17 @@
 """Digests of a generated task folder: the one definition of where they live and how they are
 checked (the writer, ``derive/codegen.py``, and the loader, ``module.load``, both use it).
 
-A task folder holds ``<task>.c``, ``<task>.h``, ``<task>_casadi.h``, ``manifest.json`` and
-``manifest.sha256``:
+A task folder holds ``<task>.c``, ``<task>.h``, ``<task>_casadi.h``, per function ``fn`` the
+serialized CasADi Function ``<task>_<fn>.casadi`` (``casadi.Function.load``), ``manifest.json``
+and ``manifest.sha256``:
 
-- the manifest's ``"files"`` entry names each of the three C files with the sha256 of its bytes
-  (``{"source": {"name": "panda.c", "sha256": "..."}, "header": ..., "casadi_header": ...}``);
+- the manifest's ``"files"`` entry names each of the three C files and each CasADi export with
+  the sha256 of its bytes (``{"source": {"name": "panda.c", "sha256": "..."}, "header": ...,
+  "casadi_header": ..., "casadi_dynamics": {"name": "panda_dynamics.casadi", ...}}``);
 - ``manifest.sha256`` holds the sha256 of ``manifest.json``'s bytes, as one ``sha256sum`` line
   (``<64 hex>  manifest.json``), so ``sha256sum -c manifest.sha256`` checks it on any machine.
 
-The manifest's digest seals the C files' digests: an edited C file, an edited manifest or a
+The manifest's digest seals the files' digests: an edited C file or export, an edited manifest or a
 folder mixing two generations is refused, with an ``IntegrityError`` naming the file. This is
 protection against accidents (a hand edit, a half-copied folder, a merge that took one side),
 not a signature: whoever can write the folder can rewrite the digests too.
@@ -20,6 +22,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +30,8 @@ MANIFEST = "manifest.json"
 MANIFEST_DIGEST = "manifest.sha256"
 # role in the manifest's "files" entry -> file name for a task named t
 FILE_ROLES = {"source": "{}.c", "header": "{}.h", "casadi_header": "{}_casadi.h"}
+# file of the CasADi export of function fn of task t, and its role ("casadi_<fn>")
+CASADI_EXPORT = "{}_{}.casadi"
 _DIGEST_LINE = re.compile(r"([0-9a-f]{64})  manifest\.json\n")
 
 
@@ -44,13 +49,18 @@ def digest_line(manifest_bytes: bytes) -> str:
     return f"{sha256_hex(manifest_bytes)}  {MANIFEST}\n"
 
 
-def files_entry(task: str, folder: Path) -> dict[str, dict[str, str]]:
-    """The manifest's ``"files"`` entry for the C files already written in ``folder``."""
-    entry = {}
-    for role, pattern in FILE_ROLES.items():
-        name = pattern.format(task)
-        entry[role] = {"name": name, "sha256": sha256_hex((folder / name).read_bytes())}
-    return entry
+def file_names(task: str, functions: Iterable[str]) -> dict[str, str]:
+    """Role -> file name of every file the manifest seals: the three C files, then the CasADi
+    export of each function (role ``casadi_<fn>``), in the manifest's function order."""
+    names = {role: pattern.format(task) for role, pattern in FILE_ROLES.items()}
+    names.update({f"casadi_{fn}": CASADI_EXPORT.format(task, fn) for fn in functions})
+    return names
+
+
+def files_entry(task: str, folder: Path, functions: Iterable[str]) -> dict[str, dict[str, str]]:
+    """The manifest's ``"files"`` entry for the files already written in ``folder``."""
+    return {role: {"name": name, "sha256": sha256_hex((folder / name).read_bytes())}
+            for role, name in file_names(task, functions).items()}
 
 
 def verified_manifest(folder: str | Path) -> dict[str, Any]:
@@ -82,11 +92,11 @@ def verified_manifest(folder: str | Path) -> dict[str, Any]:
         manifest = json.loads(data)
         task = str(manifest["task"]["name"])
         files = manifest["files"]
+        roles = file_names(task, manifest["functions"])
     except (ValueError, KeyError, TypeError) as exc:
         raise IntegrityError(f"{manifest_path}: not a task manifest ({exc})") from None
-    for role, pattern in FILE_ROLES.items():
+    for role, name in roles.items():
         entry = files.get(role) if isinstance(files, dict) else None
-        name = pattern.format(task)
         if not (isinstance(entry, dict) and entry.get("name") == name
                 and isinstance(entry.get("sha256"), str)):
             raise IntegrityError(f"{manifest_path}: the 'files' entry has no sha256 for {role} "
