@@ -40,6 +40,7 @@ import numpy as np
 import pinocchio as pin
 
 from .linalg import householder_complement
+from .schema import Key
 from .spatial import skew
 
 RANK_TOLERANCE = 1e-9
@@ -155,7 +156,23 @@ class ContactSpec:
     unilateral: bool = False
 
 
-_CONTACT_KEYS = {"vertices", "normals", "tangents", "rank", "frame", "unilateral"}
+# The [contact] table (docs/tasks.md is generated from it, derive/schema.py).
+_ONE_OF = "exactly one of vertices, normals, tangents, rank"
+KEYS = {
+    "vertices": Key("list of tables {position = [3 numbers], normal = [3 numbers]}", "m", _ONE_OF,
+                    "face-vertex contacts (000 Fig. 1): vertex in operational-frame "
+                    "coordinates, unit face normal in world axes pointing into the environment"),
+    "normals": Key("list of 6-vectors [f; n]", "", _ONE_OF,
+                   "r constant force directions, the columns of N (in `frame`)"),
+    "tangents": Key("list of 6-vectors [v; w]", "", _ONE_OF,
+                    "6 - r constant motion directions, the columns of T (in `frame`)"),
+    "rank": Key("integer 1..5", "", _ONE_OF,
+                "only r is fixed: N and T are inputs of the generated code every tick"),
+    "frame": Key("string", "", '"world"',
+                 "coordinates of normals/tangents: \"world\" or the operational frame's name"),
+    "unilateral": Key("boolean", "", "true for vertices, else false",
+                      "the contact only pushes: desired magnitudes alpha_d must be >= 0"),
+}
 
 
 def _matrix(value: Any, width: int, where: str) -> np.ndarray:
@@ -174,10 +191,10 @@ def _matrix(value: Any, width: int, where: str) -> np.ndarray:
 def parse_contact(table: Mapping[str, Any], operational_frame: str, where: str = "contact"
                   ) -> ContactSpec:
     """Read a task file's ``[contact]`` table; errors name ``where.<field>``."""
-    unknown = set(table) - _CONTACT_KEYS
+    unknown = set(table) - KEYS.keys()
     if unknown:
         raise ContactError(f"unknown field '{where}.{sorted(unknown)[0]}' "
-                           f"(allowed: {sorted(_CONTACT_KEYS)})")
+                           f"(allowed: {sorted(KEYS)})")
     kinds = [k for k in ("vertices", "normals", "tangents", "rank") if k in table]
     if len(kinds) != 1:
         raise ContactError(f"{where}: give exactly one of 'vertices', 'normals', 'tangents', "

@@ -46,14 +46,40 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
+from .schema import REQUIRED, Key
 from .surfaces import parse_expression
 
 POSE_SIZE = 6
 RANK_TOLERANCE = 1e-8
 DOMAIN_SAMPLES = 200
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_KEYS = {"dynamic", "kinematic", "constants", "parameters", "runtime", "pose", "inertia",
-         "bias", "reactions", "active_forces", "alpha", "domain"}
+# The [environment] table (docs/tasks.md is generated from it, derive/schema.py).
+KEYS = {
+    "dynamic": Key("list of identifiers", "", "[]",
+                   "s_D (d): coordinates with their own dynamics; rates are <name>_dot"),
+    "kinematic": Key("list of identifiers", "", "[]",
+                     "s_K (k): massless, frictionless coordinates; 1 <= d + k <= 6, k <= 5"),
+    "constants": Key("table {name = number}", "", "{}",
+                     "numbers substituted at configuration time"),
+    "parameters": Key("table {name = number}", "", "{}",
+                      "physical parameters of B_E and n_E (their values, or the defaults of "
+                      "runtime ones)"),
+    "runtime": Key("list of parameter names", "", "[]",
+                   "parameters the generated code takes as the input env_params, each > 0"),
+    "pose": Key("6 expressions (sympy)", "m, rad", REQUIRED,
+                "Gamma(s): the operational frame's position and roll-pitch-yaw"),
+    "inertia": Key("d x d expressions (rows)", "SI of s_D", "required if d > 0",
+                   "B_E(s_D), symmetric positive definite"),
+    "bias": Key("d expressions", "SI of s_D", "required if d > 0", "n_E(s_D, s_D_dot)"),
+    "reactions": Key("6 - e columns of 6 expressions", "", "sympy or numeric",
+                     "Y_R with T^T Y_R = 0 (verified symbolically); default: sympy's null "
+                     "space of T^T, or the generated Householder complement"),
+    "active_forces": Key("d columns of 6 expressions", "", "the W_alpha rule",
+                         "Y_A with T_K^T Y_A = 0 (verified symbolically)"),
+    "alpha": Key("number > 0", "m", "1.0", "W_alpha = diag(1, 1, 1, a^2, a^2, a^2) of (15)"),
+    "domain": Key("table {coordinate = [low, high]}", "as s", "[-1, 1]",
+                  "where the rank of T (and Y_R) is checked on sampled points"),
+}
 
 
 class EnvironmentTableError(ValueError):
@@ -159,10 +185,10 @@ def _matrix(src: Any, rows: int, cols: int, symbols: Mapping[str, sp.Symbol], wh
 
 def parse_environment(table: Mapping[str, Any], where: str = "environment") -> EnvironmentSpec:
     """Read and validate a task file's ``[environment]`` table (module docstring)."""
-    unknown = set(table) - _KEYS
+    unknown = set(table) - KEYS.keys()
     if unknown:
         raise EnvironmentTableError(f"unknown field '{where}.{sorted(unknown)[0]}' "
-                                    f"(allowed: {sorted(_KEYS)})")
+                                    f"(allowed: {sorted(KEYS)})")
     if "pose" not in table:
         raise EnvironmentTableError(f"missing field '{where}.pose'")
     dyn, kin = _names(table, "dynamic", where), _names(table, "kinematic", where)

@@ -29,8 +29,21 @@ import numpy as np
 import pinocchio as pin
 
 from .models import Robot
+from .schema import REQUIRED, Key
 
-_KEYS = {"fingertips", "contacts", "normals", "tool", "mass", "inertia"}
+# The [grasp] table (docs/tasks.md is generated from it, derive/schema.py); every key is needed.
+KEYS = {
+    "fingertips": Key("list of frame names", "", REQUIRED,
+                      "one frame per finger (3 joints each) of the hand model"),
+    "contacts": Key("list of 3-vectors", "m", REQUIRED,
+                    "c_i: contact points, object frame (origin at the centre of mass)"),
+    "normals": Key("list of 3-vectors", "", REQUIRED,
+                   "inward unit contact normals, object frame"),
+    "tool": Key("3 numbers", "m", REQUIRED, "c_o: the object point that follows [surface]"),
+    "mass": Key("number > 0", "kg", REQUIRED, "the object's mass"),
+    "inertia": Key("6 numbers [ixx, iyy, izz, ixy, ixz, iyz]", "kg m^2", REQUIRED,
+                   "about the centre of mass, object axes"),
+}
 
 
 class GraspError(ValueError):
@@ -66,11 +79,11 @@ def _vectors(value: Any, count: int | None, where: str) -> np.ndarray:
 
 
 def parse_grasp(table: Mapping[str, Any], robot: Robot, where: str = "grasp") -> GraspSpec:
-    unknown = set(table) - _KEYS
+    unknown = set(table) - KEYS.keys()
     if unknown:
         raise GraspError(f"unknown field '{where}.{sorted(unknown)[0]}' "
-                         f"(allowed: {sorted(_KEYS)})")
-    missing = _KEYS - set(table)
+                         f"(allowed: {sorted(KEYS)})")
+    missing = KEYS.keys() - set(table)
     if missing:
         raise GraspError(f"missing field '{where}.{sorted(missing)[0]}'")
     model = robot.model

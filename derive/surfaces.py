@@ -37,12 +37,33 @@ import casadi as cs
 import numpy as np
 import sympy as sp
 
+from .schema import REQUIRED, Key
+
 SPACES = {"pose": 6, "position": 3}
 RANK_TOLERANCE = 1e-8
 DOMAIN_SAMPLES = 200
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_KEYS = {"space", "parameters", "constants", "phi", "normals", "domain", "inverse",
-         "unilateral"}
+# The [surface] table (docs/tasks.md is generated from it, derive/schema.py).
+KEYS = {
+    "space": Key('"pose" or "position"', "", REQUIRED,
+                 "X = [x; gamma] (m = 6, roll-pitch-yaw) or x (m = 3); nv must equal m"),
+    "parameters": Key("list of identifiers", "", REQUIRED,
+                      "the surface parameters u (r of them, 1 <= r <= m - 1)"),
+    "constants": Key("table {name = number}", "", "{}",
+                     "numbers substituted into phi and normals at configuration time"),
+    "phi": Key("list of m expressions (sympy)", "m, rad", REQUIRED,
+               "X = phi(u), in the parameters and constants"),
+    "normals": Key('list of m - r columns of m expressions, or "numeric"', "", "sympy",
+                   "B (J_r^T B = 0, verified symbolically); default: sympy's null space of "
+                   "J_r^T, or the generated Householder complement where it is not finite"),
+    "domain": Key("table {parameter = [low, high]}", "as u", "[-1, 1]",
+                  "where the rank of J_r (and B) is checked on sampled points"),
+    "inverse": Key('"auto", "closed_form" or "gauss_newton"', "", '"auto"',
+                   "u(X): closed form where every parameter is affine in a component of phi, "
+                   "else Gauss-Newton in the generated code"),
+    "unilateral": Key("boolean or list of m - r booleans", "", "false",
+                      "columns of B that only push (lambda_d >= 0); needs explicit normals"),
+}
 _CASADI = {"sin": cs.sin, "cos": cs.cos, "tan": cs.tan, "asin": cs.asin, "acos": cs.acos,
            "atan": cs.atan, "atan2": cs.atan2, "sinh": cs.sinh, "cosh": cs.cosh,
            "tanh": cs.tanh, "exp": cs.exp, "log": cs.log, "sqrt": cs.sqrt, "Abs": cs.fabs}
@@ -149,10 +170,10 @@ def _unit_columns(B: sp.Matrix) -> sp.Matrix:
 
 def parse_surface(table: Mapping[str, Any], where: str = "surface") -> SurfaceSpec:
     """Read and validate a task file's ``[surface]`` table."""
-    unknown = set(table) - _KEYS
+    unknown = set(table) - KEYS.keys()
     if unknown:
         raise SurfaceError(f"unknown field '{where}.{sorted(unknown)[0]}' "
-                           f"(allowed: {sorted(_KEYS)})")
+                           f"(allowed: {sorted(KEYS)})")
     for key in ("space", "parameters", "phi"):
         if key not in table:
             raise SurfaceError(f"missing field '{where}.{key}'")

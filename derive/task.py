@@ -1,57 +1,15 @@
 """Task files (``tasks/<name>.toml``): which robot, which operational frame, what to generate.
 
-Schema (every key is checked; an unknown key is an error, so that a typo cannot pass silently)::
+Every key is checked against the tables below (``TOP_KEYS``, ``ROBOT_KEYS``, ``PAYLOAD_KEYS``,
+``SAFETY_KEYS``, ``CODEGEN_KEYS``; the [contact], [surface], [grasp] and [environment] tables
+are their modules' ``KEYS``): an unknown key is an error, so that a typo cannot pass silently.
+Each entry is a ``schema.Key`` (type, unit, default, meaning), from which ``hybridgen schema``
+and docs/tasks.md, the reference of every key, are generated. The smallest task::
 
     name = "panda"                     # C prefix of every symbol: [a-z][a-z0-9_]*
-    description = "..."                # optional, one line
-
     [robot]
-    example_robot_data = "panda"       # an example-robot-data robot (name or path below robots/)
-    # urdf = "robots/arm.urdf"         # ... or a URDF, relative to the task file
+    example_robot_data = "panda"       # or urdf = "robots/arm.urdf", relative to the task file
     frame = "panda_hand_tcp"           # operational frame
-    lock = ["panda_finger_joint1"]     # optional: joints removed from the model ...
-    lock_positions = { panda_finger_joint1 = [0.02] }   # ... at these positions (default neutral)
-
-    effort_limits = { panda_joint1 = 50.0 }   # optional: N m|N per joint, overriding the URDF's
-    damping = 2.0                      # optional: D of tau_safe = g(q) - D q_dot, N m s/rad|N s/m,
-                                       #   one number or { joint = value } (default: 20/s M_ii)
-    torque_rate_limit = 1000.0         # optional: N m/s|N/s; adds the inputs tau_prev and dt to
-                                       #   every torque command (libfranka: 1000 N m/s)
-
-    [robot.payload]                    # optional: rigid body held by the operational frame
-    mass = 0.4                         # kg
-    com = [0.0, 0.0, 0.1]              # m, operational-frame coordinates
-    inertia = [ixx, iyy, izz, ixy, ixz, iyz]   # kg m^2 about the com, operational-frame axes
-
-    [contact]                          # optional: contact model of paper 000 (derive/contact.py)
-    vertices = [{ position = [0, 0, 0.3], normal = [0, 0, 1] }]   # or normals / tangents / rank
-    # frame = "world"                  # for normals/tangents: "world" or the operational frame
-
-    [surface]                          # optional: constraint surface of paper 001 (surfaces.py)
-    space = "pose"                     # X = [x; gamma] (6) or "position" (3); nv must equal it
-    parameters = ["x", "z", "roll", "pitch", "yaw"]
-    constants = { a = 0.3 }
-    phi = ["x", "a*x + 0.5", "z", "roll", "pitch", "yaw"]
-    domain = { x = [-0.2, 0.2] }       # optional, per parameter (default [-1, 1])
-
-    [grasp]                            # optional: an object held by a hand (grasp.py), 001 Sec. 5
-    fingertips = ["f0_tip", "f1_tip", "f2_tip"]
-    contacts = [[...], ...]            # object frame, origin at the centre of mass
-    normals = [[...], ...]             # inward unit normals at the contacts
-    tool = [0, 0, -0.08]               # the point that follows [surface]
-    mass = 0.02
-    inertia = [ixx, iyy, izz, ixy, ixz, iyz]
-
-    [environment]                      # optional: a dynamic environment of paper 003
-    dynamic = ["theta"]                # s_D; kinematic = [...] for s_K (environment.py)
-    pose = ["cx + rho*cos(theta)", ...]   # Gamma(s): position and roll-pitch-yaw
-    inertia = [["I_c"]]                # B_E(s_D); bias = ["b_c*theta_dot"] for n_E
-    parameters = { I_c = 0.02, b_c = 0.1 }
-
-    [safety]                           # optional
-    residual_tolerance = 1e-3          # m, rad: above it a residual output returns OFF_MODEL
-                                       #   (default: contract.RESIDUAL_TOLERANCE)
-
     [codegen]
     functions = ["dynamics"]           # names from hybridgen.derive.schemes.DERIVATIONS
 
@@ -66,25 +24,70 @@ from __future__ import annotations
 import hashlib
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from hybridgen.runtime.core.contract import RESIDUAL_TOLERANCE
 
 from .contact import ContactError, ContactSpec, parse_contact
 from .environment import EnvironmentSpec, EnvironmentTableError, parse_environment
 from .errors import TaskError
 from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
+from .schema import REQUIRED, Key
 from .surfaces import SurfaceError, SurfaceSpec, parse_surface
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
-_TOP_KEYS = {"name", "description", "robot", "contact", "surface", "grasp", "environment",
-             "safety", "codegen"}
-_ROBOT_KEYS = {"example_robot_data", "urdf", "frame", "lock", "lock_positions", "payload",
-               "effort_limits", "damping", "torque_rate_limit"}
-_PAYLOAD_KEYS = {"mass", "com", "inertia"}
-_CODEGEN_KEYS = {"functions"}
-_SAFETY_KEYS = {"residual_tolerance"}
+# The tables of a task file, key -> Key(type, unit, default, meaning): the parser accepts
+# exactly these keys, and docs/tasks.md is generated from them (derive/schema.py).
+TOP_KEYS = {
+    "name": Key("string [a-z][a-z0-9_]*", "", REQUIRED, "C prefix of every generated symbol"),
+    "description": Key("string", "", '""', "one line, copied into the manifest"),
+    "robot": Key("table", "", REQUIRED, "the robot and its operational frame: [robot]"),
+    "contact": Key("table", "", "none", "a contact model of paper 000: [contact]"),
+    "surface": Key("table", "", "none", "a constraint surface of paper 001: [surface]"),
+    "grasp": Key("table", "", "none", "an object held by a hand, 001 Sec. 5: [grasp]"),
+    "environment": Key("table", "", "none", "a dynamic environment of paper 003: [environment]"),
+    "safety": Key("table", "", "none", "run-time tolerances: [safety]"),
+    "codegen": Key("table", "", "none", "what to generate: [codegen]"),
+}
+_ONE_ROBOT = "exactly one of example_robot_data, urdf"
+ROBOT_KEYS = {
+    "example_robot_data": Key("string", "", _ONE_ROBOT,
+                              "a robot of example-robot-data: a folder (\"xarm\"), a URDF's "
+                              "stem (\"talos_left_arm\") or a path below its robots/"),
+    "urdf": Key("string (path)", "", _ONE_ROBOT, "a URDF file, relative to the task file"),
+    "frame": Key("string", "", REQUIRED,
+                 "the operational frame: pose, J and contact forces refer to it"),
+    "lock": Key("list of joint names", "", "[]", "joints removed from the model"),
+    "lock_positions": Key("table {joint = [numbers]}", "rad, m", "neutral",
+                          "the nq_j values at which a locked joint is held"),
+    "payload": Key("table", "", "none",
+                   "a rigid body held by the operational frame: [robot.payload]"),
+    "effort_limits": Key("table {joint = number > 0}", "N m, N", "the URDF's",
+                         "per joint: overrides the URDF's effort limit (inf: none)"),
+    "damping": Key("number >= 0, or table {joint = number}", "N m s/rad, N s/m",
+                   "20/s M_ii", "D of tau_safe = g(q) - D q_dot"),
+    "torque_rate_limit": Key("number > 0", "N m/s, N/s", "none",
+                             "adds the inputs tau_prev and dt to every torque command "
+                             "(libfranka: 1000 N m/s)"),
+}
+PAYLOAD_KEYS = {
+    "mass": Key("number", "kg", REQUIRED, "the held body's mass"),
+    "com": Key("3 numbers", "m", REQUIRED, "its centre of mass, operational-frame coordinates"),
+    "inertia": Key("6 numbers [ixx, iyy, izz, ixy, ixz, iyz]", "kg m^2", REQUIRED,
+                   "about the com, operational-frame axes (not the regressor's order)"),
+}
+CODEGEN_KEYS = {
+    "functions": Key("list of function names", "", '["dynamics"]',
+                     "what to generate: `hybridgen codegen --list-functions` names them"),
+}
+SAFETY_KEYS = {
+    "residual_tolerance": Key("number > 0", "m, rad", f"{RESIDUAL_TOLERANCE:g}",
+                              "above it a residual output returns STATUS_OFF_MODEL"),
+}
 
 
 @dataclass(frozen=True)
@@ -117,7 +120,8 @@ class Task:
         return f"{self.path}: field 'codegen.functions'" if self.path else "--functions"
 
 
-def _check_keys(table: dict[str, Any], allowed: set[str], where: str, path: Path) -> None:
+def _check_keys(table: dict[str, Any], allowed: Mapping[str, Key], where: str, path: Path
+                ) -> None:
     for key in table:
         if key not in allowed:
             raise TaskError(f"{path}: unknown field '{where}{key}' (allowed: {sorted(allowed)})")
@@ -153,8 +157,8 @@ def _payload(table: Any, path: Path) -> Payload:
     where = "robot.payload."
     if not isinstance(table, dict):
         raise TaskError(f"{path}: field 'robot.payload' must be a table")
-    _check_keys(table, _PAYLOAD_KEYS, where, path)
-    missing = _PAYLOAD_KEYS - set(table)
+    _check_keys(table, PAYLOAD_KEYS, where, path)
+    missing = PAYLOAD_KEYS.keys() - set(table)
     if missing:
         raise TaskError(f"{path}: missing field '{where}{sorted(missing)[0]}'")
     mass = table["mass"]
@@ -229,7 +233,7 @@ def _safety(data: dict[str, Any], path: Path) -> dict[str, Any]:
     if "safety" not in data:
         return {}
     table = _get(data, "safety", dict, "", path)
-    _check_keys(table, _SAFETY_KEYS, "safety.", path)
+    _check_keys(table, SAFETY_KEYS, "safety.", path)
     result: dict[str, Any] = {}
     if "residual_tolerance" in table:
         number = _number(table["residual_tolerance"], "safety.residual_tolerance", path)
@@ -251,7 +255,7 @@ def load_task(path: str | Path) -> Task:
         raise TaskError(f"task file not found: {path}") from exc
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise TaskError(f"{path}: not valid TOML: {exc}") from exc
-    _check_keys(data, _TOP_KEYS, "", path)
+    _check_keys(data, TOP_KEYS, "", path)
     for key in ("name", "robot"):
         if key not in data:
             raise TaskError(f"{path}: missing field '{key}'")
@@ -259,7 +263,7 @@ def load_task(path: str | Path) -> Task:
     description = _get(data, "description", str, "", path) if "description" in data else ""
 
     robot_table = _get(data, "robot", dict, "", path)
-    _check_keys(robot_table, _ROBOT_KEYS, "robot.", path)
+    _check_keys(robot_table, ROBOT_KEYS, "robot.", path)
     if "frame" not in robot_table:
         raise TaskError(f"{path}: missing field 'robot.frame'")
     frame = _get(robot_table, "frame", str, "robot.", path)
@@ -317,7 +321,7 @@ def load_task(path: str | Path) -> Task:
             raise TaskError(f"{path}: {exc}") from exc
 
     codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
-    _check_keys(codegen, _CODEGEN_KEYS, "codegen.", path)
+    _check_keys(codegen, CODEGEN_KEYS, "codegen.", path)
     functions = (
         _get(codegen, "functions", list, "codegen.", path)
         if "functions" in codegen
@@ -343,10 +347,12 @@ def load_task(path: str | Path) -> Task:
 
 
 def task_from_urdf(
-    urdf: str | Path, frame: str, name: str, lock: list[str], functions: list[str]
+    urdf: str | Path, frame: str, name: str, lock: list[str], functions: list[str],
+    source: str | None = None,
 ) -> Task:
     """The task equivalent of ``codegen --urdf PATH --frame FRAME --name NAME [--lock ...]``
-    (its functions are checked by ``schemes.check_task``, as a task file's)."""
+    (its functions are checked by ``schemes.check_task``, as a task file's); ``source``: the
+    manifest's robot source (default ``urdf:<file name>``)."""
     check_name(name, "--name")
     function_names = _function_names(functions, "--functions")
     try:
@@ -354,7 +360,7 @@ def task_from_urdf(
     except ModelError as exc:
         raise TaskError(f"--urdf {urdf}: {exc}") from exc
     spec = repr((Path(urdf).name, frame, name, sorted(lock), functions)).encode()
-    return Task(name, "", "", robot, f"urdf:{Path(urdf).name}", function_names,
+    return Task(name, "", "", robot, source or f"urdf:{Path(urdf).name}", function_names,
                 hashlib.sha256(spec).hexdigest())
 
 
