@@ -44,7 +44,8 @@ _UNALIGNED = {
     "JointModelRevoluteUnboundedUnaligned": "continuous",
 }
 
-# example-robot-data robots by short name: path below its robots/ folder.
+# example-robot-data robots by the short names the tasks use (example_robot_names adds every
+# folder and URDF): path below its robots/ folder.
 EXAMPLE_ROBOTS = {
     "panda": "panda_description/urdf/panda.urdf",
     "ur5": "ur_description/urdf/ur5_robot.urdf",
@@ -109,19 +110,62 @@ def joint_infos(model: pin.Model) -> list[JointInfo]:
     return infos
 
 
-def example_robot_urdf(name_or_path: str) -> Path:
-    """Path of an example-robot-data URDF, by short name (``EXAMPLE_ROBOTS``) or by its path
-    below the package's robots/ folder."""
+def _example_robot_root() -> Path:
+    """example-robot-data's robots/ folder (inside its cmeel prefix)."""
     dist = importlib.metadata.distribution("example-robot-data")
-    root = Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
-    rel = EXAMPLE_ROBOTS.get(name_or_path, name_or_path)
-    path = root / rel
-    if not path.is_file():
-        raise ModelError(
-            f"example-robot-data has no robot '{name_or_path}' (known names: "
-            f"{', '.join(sorted(EXAMPLE_ROBOTS))}; or give a path below {root})"
-        )
-    return path
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+
+
+def _folder_short_name(folder: str) -> str:
+    """``xarm_description`` -> ``xarm``, ``talos_data`` -> ``talos``."""
+    return folder.removesuffix("_description").removesuffix("_data")
+
+
+def example_robot_names() -> dict[str, str]:
+    """Every name ``example_robot_urdf`` takes, with the URDF it means (path below robots/):
+    ``EXAMPLE_ROBOTS``, every URDF's file stem that no other URDF shares (``talos_left_arm``,
+    ``xarm7``), and every robot folder, as named (``xarm_description``) and short (``xarm``),
+    that holds one URDF or one named after the folder (``tiago`` -> tiago.urdf)."""
+    root = _example_robot_root()
+    urdfs = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.urdf"))
+    by_stem: dict[str, list[str]] = {}
+    by_folder: dict[str, list[str]] = {}
+    for rel in urdfs:
+        by_stem.setdefault(Path(rel).stem, []).append(rel)
+        by_folder.setdefault(rel.split("/")[0], []).append(rel)
+    names = {stem: rels[0] for stem, rels in by_stem.items() if len(rels) == 1}
+    for folder, rels in by_folder.items():
+        short = _folder_short_name(folder)
+        own = rels if len(rels) == 1 else [r for r in rels if Path(r).stem == short]
+        if len(own) == 1:
+            names.setdefault(folder, own[0])
+            names.setdefault(short, own[0])
+    names.update(EXAMPLE_ROBOTS)
+    return dict(sorted(names.items()))
+
+
+def example_robot_urdf(name_or_path: str) -> Path:
+    """Path of an example-robot-data URDF: by name (``example_robot_names``: a robot folder, a
+    URDF's stem or a short name of ``EXAMPLE_ROBOTS``) or by its path below the package's
+    robots/ folder. A folder of several robots (``talos``) is refused with their names."""
+    root = _example_robot_root()
+    names = example_robot_names()
+    path = root / names.get(name_or_path, name_or_path)
+    if path.is_file():
+        return path
+    urdfs = sorted(p.relative_to(root).as_posix() for p in root.rglob("*.urdf"))
+    folders = sorted({rel.split("/")[0] for rel in urdfs})
+    folder = next((f for f in folders if name_or_path in (f, _folder_short_name(f))), None)
+    if folder is not None:
+        choices = [Path(rel).stem if names.get(Path(rel).stem) == rel else rel
+                   for rel in urdfs if rel.startswith(f"{folder}/")]
+        raise ModelError(f"example-robot-data's folder {folder} holds several robots: name one "
+                         f"of {', '.join(choices)}")
+    raise ModelError(
+        f"example-robot-data has no robot '{name_or_path}' (robot folders: "
+        f"{', '.join(_folder_short_name(f) for f in folders)}; or a URDF's name, or a path "
+        f"below {root})"
+    )
 
 
 @dataclass(frozen=True)

@@ -2,13 +2,23 @@
 
     python -m hybridgen codegen TASK.toml [TASK.toml ...] [--out DIR]
     python -m hybridgen codegen --urdf PATH --frame FRAME [--lock J1,J2] --name NAME [--out DIR]
+    python -m hybridgen codegen --example-robot-data ROBOT --frame FRAME --name NAME ...
 
 Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``), and DIR gets the
 CMake package of its task folders, ``DIR/CMakeLists.txt`` (``hybridgen.derive.package``).
+``codegen --list-functions`` names every function, ``--list-robots`` every example-robot-data
+robot by the name ``--example-robot-data`` and a task's ``robot.example_robot_data`` take.
+
+    python -m hybridgen schema [--markdown]
+
+prints every key of a task file (table, key, type, unit, default, meaning) from the parser's own
+tables; ``--markdown`` prints docs/tasks.md (the reference and the "your own robot" guide).
 
     python -m hybridgen demo [--out DIR]
 
-runs the closed-loop demonstrations (``hybridgen.runtime.scenarios``) and saves their plots in DIR.
+runs the closed-loop demonstrations (``hybridgen.runtime.scenarios``) and saves their plots in DIR;
+it reads the repository's tasks/ and generated/ (``--root``, default the current folder), which
+an installed wheel does not ship.
 
     python -m hybridgen simulate TASK.toml [--out DIR] [--duration S] [--dt S] [--generated DIR]
 
@@ -26,6 +36,7 @@ import json
 import sys
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +44,26 @@ import numpy as np
 
 class UsageError(Exception):
     """A user error the CLI reports as one line on stderr, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ArgumentParser whose epilog can be computed when its help is printed
+    (``epilog_from``), so that listing the registry's functions in ``codegen --help`` does not
+    import the derivations for every command."""
+
+    epilog_from: Callable[[], str] | None = None
+
+    def format_help(self) -> str:
+        if self.epilog_from is not None:
+            self.epilog = self.epilog_from()
+        return super().format_help()
+
+
+def _functions_epilog() -> str:
+    from hybridgen.derive.schemes import DERIVATIONS
+
+    return (f"functions (--functions, a task's codegen.functions; --list-functions gives each "
+            f"one's module): {', '.join(DERIVATIONS)}")
 
 
 def _load_task_file(path: str):
@@ -106,6 +137,29 @@ def _list_functions() -> int:
     return 0
 
 
+def _list_robots() -> int:
+    """One line per example-robot-data name (``models.example_robot_names``) and its URDF."""
+    from hybridgen.derive.models import example_robot_names
+
+    for name, rel in example_robot_names().items():
+        print(f"{name:32s} {rel}")
+    return 0
+
+
+def _command_line_urdf(args: argparse.Namespace) -> tuple[str, str]:
+    """(URDF path, manifest source) of ``--urdf PATH`` or ``--example-robot-data ROBOT``."""
+    from hybridgen.derive.models import ModelError, example_robot_urdf
+    from hybridgen.derive.task import TaskError
+
+    if args.urdf:
+        return args.urdf, f"urdf:{Path(args.urdf).name}"
+    try:
+        return str(example_robot_urdf(args.example_robot_data)), \
+            f"example-robot-data:{args.example_robot_data}"
+    except ModelError as exc:
+        raise TaskError(f"--example-robot-data: {exc}") from exc
+
+
 def _codegen(args: argparse.Namespace) -> int:
     from hybridgen.derive.codegen import generate
     from hybridgen.derive.package import write_cmake_package
@@ -114,16 +168,23 @@ def _codegen(args: argparse.Namespace) -> int:
 
     if args.list_functions:
         return _list_functions()
+    if args.list_robots:
+        return _list_robots()
     try:
-        if args.urdf:
+        if args.urdf and args.example_robot_data:
+            raise TaskError("give --urdf or --example-robot-data, not both")
+        if args.urdf or args.example_robot_data:
+            option = "--urdf" if args.urdf else "--example-robot-data"
             if args.tasks or not (args.frame and args.name):
-                raise TaskError("--urdf needs --frame and --name, and no task file")
+                raise TaskError(f"{option} needs --frame and --name, and no task file")
+            urdf, source = _command_line_urdf(args)
             lock = [j for j in (args.lock or "").split(",") if j]
-            tasks = [task_from_urdf(args.urdf, args.frame, args.name, lock,
-                                    args.functions.split(","))]
+            tasks = [task_from_urdf(urdf, args.frame, args.name, lock,
+                                    args.functions.split(","), source)]
         else:
             if not args.tasks:
-                raise TaskError("give task files, or --urdf/--frame/--name")
+                raise TaskError("give task files, or --urdf (or --example-robot-data), --frame "
+                                "and --name")
             tasks = [_load_task_file(path) for path in args.tasks]
         for task in tasks:
             check_task(task)
@@ -159,6 +220,32 @@ def _codegen(args: argparse.Namespace) -> int:
     return 0
 
 
+def _schema(args: argparse.Namespace) -> int:
+    from hybridgen.derive import schema
+
+    sys.stdout.write(schema.markdown() if args.markdown else schema.text())
+    return 0
+
+
+# The tasks the demonstrations load from the repository (tasks/<name>.toml and generated/<name>/)
+DEMO_TASKS = ("panda", "ur5", "panda_rod", "panda_push", "cartesian3_peg", "ur5_sphere",
+              "ur5_figure8", "hand_pen", "ur5_crank", "ur5_spring_plate", "panda_rigid_plane",
+              "panda_plane")
+
+
+def _demo_root(root: Path) -> Path:
+    """``root`` if it holds every task file and generated folder of ``DEMO_TASKS``, else a
+    ``UsageError`` naming the first missing one."""
+    for name in DEMO_TASKS:
+        for path in (root / "tasks" / f"{name}.toml", root / "generated" / name / "manifest.json"):
+            if not path.is_file():
+                raise UsageError(f"--root {root}: no {path.relative_to(root)}; the demo runs in a "
+                                 "checkout of the hybridgen repository (tasks/ and generated/, "
+                                 "which the installed package does not ship): cd there or give "
+                                 "--root")
+    return root
+
+
 def _demo(args: argparse.Namespace) -> int:
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
@@ -166,7 +253,12 @@ def _demo(args: argparse.Namespace) -> int:
     from hybridgen.runtime.scenarios.tracking import computed_torque
     from hybridgen.runtime.simulation import RobotPlant
 
-    root = Path(args.root)
+    try:
+        root = _demo_root(Path(args.root))
+        _writable_folder(Path(args.out), "--out")
+    except UsageError as exc:
+        print(f"hybridgen demo: error: {exc}", file=sys.stderr)
+        return 2
     for name in ("panda", "ur5"):
         task = load_task(root / "tasks" / f"{name}.toml")
         demo = computed_torque(load(root / "generated" / name), RobotPlant(task.robot.model))
@@ -435,19 +527,28 @@ def main(argv: list[str] | None = None) -> int:
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version",
                         version=f"hybridgen {importlib.metadata.version('hybridgen')}")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     cg = sub.add_parser("codegen", help="generate C for task files or a URDF")
+    cg.epilog_from = _functions_epilog
     cg.add_argument("tasks", nargs="*", help="task files (tasks/*.toml)")
     cg.add_argument("--out", default="generated", help="parent folder (default: generated)")
     cg.add_argument("--urdf", help="URDF file (instead of task files)")
+    cg.add_argument("--example-robot-data", metavar="ROBOT",
+                    help="an example-robot-data robot by name (instead of --urdf; "
+                         "--list-robots names them)")
     cg.add_argument("--frame", help="operational frame (with --urdf)")
     cg.add_argument("--lock", help="comma-separated joints to lock at neutral (with --urdf)")
     cg.add_argument("--name", help="task name, the C prefix (with --urdf)")
     cg.add_argument("--functions", default="dynamics",
-                    help="comma-separated functions (with --urdf; default: dynamics; "
-                         "--list-functions names them)")
+                    help="comma-separated functions (with --urdf; default: dynamics; listed "
+                         "below)")
     cg.add_argument("--list-functions", action="store_true",
                     help="print every function a task can generate, with its module, and exit")
+    cg.add_argument("--list-robots", action="store_true",
+                    help="print every example-robot-data robot name with its URDF, and exit")
+    sc = sub.add_parser("schema", help="every key of a task file: type, unit, default, meaning")
+    sc.add_argument("--markdown", action="store_true",
+                    help="print docs/tasks.md (the reference and the guide) instead")
     demo = sub.add_parser("demo", help="closed-loop simulations of generated code, with plots")
     demo.add_argument("--out", default="demo", help="folder for the plots (default: demo)")
     demo.add_argument("--root", default=".", help="repository root (tasks/, generated/)")
@@ -467,6 +568,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "codegen":
             return _codegen(args)
+        if args.command == "schema":
+            return _schema(args)
         if args.command == "demo":
             return _demo(args)
         if args.command == "simulate":
