@@ -348,17 +348,18 @@ def load_task(path: str | Path) -> Task:
 
 def task_from_urdf(
     urdf: str | Path, frame: str, name: str, lock: list[str], functions: list[str],
-    source: str | None = None,
+    source: str | None = None, where: str | None = None,
 ) -> Task:
     """The task equivalent of ``codegen --urdf PATH --frame FRAME --name NAME [--lock ...]``
     (its functions are checked by ``schemes.check_task``, as a task file's); ``source``: the
-    manifest's robot source (default ``urdf:<file name>``)."""
+    manifest's robot source (default ``urdf:<file name>``), ``where``: what errors name
+    (default ``--urdf PATH``)."""
     check_name(name, "--name")
     function_names = _function_names(functions, "--functions")
     try:
         robot = load_urdf(urdf, frame, lock)
     except ModelError as exc:
-        raise TaskError(f"--urdf {urdf}: {exc}") from exc
+        raise TaskError(f"{where or f'--urdf {urdf}'}: {exc}") from exc
     spec = repr((Path(urdf).name, frame, name, sorted(lock), functions)).encode()
     return Task(name, "", "", robot, source or f"urdf:{Path(urdf).name}", function_names,
                 hashlib.sha256(spec).hexdigest())

@@ -98,7 +98,7 @@ def test_codegen_from_an_example_robot_name(tmp_path):
         (["--example-robot-data", "xarm", "--name", "t"],
          "--example-robot-data needs --frame and --name"),
         (["--example-robot-data", "xarm", "--frame", "no_frame", "--name", "t"],
-         "no frame named 'no_frame'"),
+         "--example-robot-data xarm: no frame named 'no_frame'"),
     ],
     ids=["folder_of_several", "unknown", "both", "no_frame_option", "wrong_frame"],
 )

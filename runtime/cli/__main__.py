@@ -146,18 +146,20 @@ def _list_robots() -> int:
     return 0
 
 
-def _command_line_urdf(args: argparse.Namespace) -> tuple[str, str]:
-    """(URDF path, manifest source) of ``--urdf PATH`` or ``--example-robot-data ROBOT``."""
+def _command_line_urdf(args: argparse.Namespace) -> tuple[str, str, str]:
+    """(URDF path, manifest source, the option errors name) of ``--urdf PATH`` or
+    ``--example-robot-data ROBOT``."""
     from hybridgen.derive.models import ModelError, example_robot_urdf
     from hybridgen.derive.task import TaskError
 
     if args.urdf:
-        return args.urdf, f"urdf:{Path(args.urdf).name}"
+        return args.urdf, f"urdf:{Path(args.urdf).name}", f"--urdf {args.urdf}"
+    where = f"--example-robot-data {args.example_robot_data}"
     try:
-        return str(example_robot_urdf(args.example_robot_data)), \
-            f"example-robot-data:{args.example_robot_data}"
+        urdf = str(example_robot_urdf(args.example_robot_data))
     except ModelError as exc:
-        raise TaskError(f"--example-robot-data: {exc}") from exc
+        raise TaskError(f"{where}: {exc}") from exc
+    return urdf, f"example-robot-data:{args.example_robot_data}", where
 
 
 def _codegen(args: argparse.Namespace) -> int:
@@ -177,10 +179,10 @@ def _codegen(args: argparse.Namespace) -> int:
             option = "--urdf" if args.urdf else "--example-robot-data"
             if args.tasks or not (args.frame and args.name):
                 raise TaskError(f"{option} needs --frame and --name, and no task file")
-            urdf, source = _command_line_urdf(args)
+            urdf, source, where = _command_line_urdf(args)
             lock = [j for j in (args.lock or "").split(",") if j]
             tasks = [task_from_urdf(urdf, args.frame, args.name, lock,
-                                    args.functions.split(","), source)]
+                                    args.functions.split(","), source, where)]
         else:
             if not args.tasks:
                 raise TaskError("give task files, or --urdf (or --example-robot-data), --frame "
