@@ -229,10 +229,11 @@ def _schema(args: argparse.Namespace) -> int:
     return 0
 
 
-# The tasks the demonstrations load from the repository (tasks/<name>.toml and generated/<name>/)
+# The tasks the demonstrations load from the repository (tasks/<name>.toml and generated/<name>/;
+# the parallel ones from the checkout holding the package, runtime/scenarios/parallel_generated)
 DEMO_TASKS = ("panda", "ur5", "panda_rod", "panda_push", "cartesian3_peg", "ur5_sphere",
               "ur5_figure8", "hand_pen", "ur5_crank", "ur5_spring_plate", "panda_rigid_plane",
-              "panda_plane")
+              "panda_plane", "ur5_parallel", "panda_parallel")
 
 
 def _demo_root(root: Path) -> Path:
