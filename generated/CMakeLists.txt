@@ -6,7 +6,8 @@
 #
 # Each task folder <task>/ (one with <task>.c, <task>.h and manifest.json) becomes the C99
 # library target hybridgen::<task> (file libhybridgen_<task>, headers in
-# include/hybridgen/<task>/, the manifest in share/hybridgen/<task>/). A consumer writes
+# include/hybridgen/<task>/, and share/hybridgen/<task>/ a copy of the task folder: manifest,
+# sources and CasADi exports, loadable by hybridgen.runtime.load). A consumer writes
 #
 #   find_package(hybridgen REQUIRED COMPONENTS panda_rod)
 #   target_link_libraries(app PRIVATE hybridgen::panda_rod)
@@ -59,7 +60,11 @@ foreach(task IN LISTS tasks)
           RUNTIME DESTINATION "${CMAKE_INSTALL_BINDIR}")
   install(FILES "${dir}/${task}.h" "${dir}/${task}_casadi.h"
           DESTINATION "${CMAKE_INSTALL_INCLUDEDIR}/hybridgen/${task}")
-  install(FILES "${dir}/manifest.json" "${dir}/manifest.sha256"
+  # the manifest, the sources and the CasADi exports: share/hybridgen/<task> is a task folder
+  # that hybridgen.runtime.load() accepts (its digests cover every file)
+  file(GLOB exports "${dir}/${task}_*.casadi")
+  install(FILES "${dir}/manifest.json" "${dir}/manifest.sha256" "${dir}/${task}.c"
+                "${dir}/${task}.h" "${dir}/${task}_casadi.h" ${exports}
           DESTINATION "${CMAKE_INSTALL_DATADIR}/hybridgen/${task}")
   install(EXPORT hybridgen_${task} NAMESPACE hybridgen:: FILE hybridgen_${task}.cmake
           DESTINATION "${cmake_dir}")

@@ -89,7 +89,7 @@ def test_the_package_file_is_the_one_codegen_writes():
 
 def test_installed_tree(prefix):
     """Library, headers, manifest, CMake config (with version file) and pkg-config file of
-    each built task, at the documented places."""
+    each built task, at the documented places; share/hybridgen/<task> loads as a task folder."""
     for task in ("panda", "double_pendulum"):
         assert (prefix / "lib" / f"libhybridgen_{task}.a").is_file()
         for header in (f"{task}.h", f"{task}_casadi.h"):
@@ -99,6 +99,10 @@ def test_installed_tree(prefix):
         assert (prefix / "lib" / "cmake" / "hybridgen" / f"hybridgen_{task}.cmake").is_file()
         assert (prefix / "lib" / "pkgconfig" / f"hybridgen_{task}.pc").is_file()
     assert (prefix / "lib" / "cmake" / "hybridgen" / "hybridgenConfigVersion.cmake").is_file()
+    # the installed share/ folder is a task folder the runtime loads (every digest checked)
+    installed = load(prefix / "share" / "hybridgen" / "panda")["dynamics"]
+    q = np.full(7, 0.1)
+    assert np.array_equal(installed(q=q, q_dot=np.zeros(7))["g"], python_reference(q)[:7])
 
 
 def test_consumers_in_c_and_cpp_agree_with_python(prefix, tmp_path):
