@@ -684,7 +684,7 @@ def build_payload(task: Task) -> Derived:
     return sig.function()
 
 
-def _on_robot(builder: Callable[[Robot], Derived]) -> Callable[[Task], Derived]:
+def on_robot(builder: Callable[[Robot], Derived]) -> Callable[[Task], Derived]:
     """A robot-only builder as a task builder (these functions need only ``task.robot``)."""
     def build(task: Task) -> Derived:
         return builder(task.robot)
@@ -692,10 +692,10 @@ def _on_robot(builder: Callable[[Robot], Derived]) -> Callable[[Task], Derived]:
 
 
 DERIVATIONS = (
-    Derivation("dynamics", _on_robot(build_dynamics), __name__),
-    Derivation("inverse_dynamics", _on_robot(build_inverse_dynamics), __name__),
-    Derivation("coriolis", _on_robot(build_coriolis), __name__),
-    Derivation("euler_pose", _on_robot(build_euler_pose), __name__),
-    Derivation("regressor", _on_robot(build_regressor), __name__),
+    Derivation("dynamics", on_robot(build_dynamics), __name__),
+    Derivation("inverse_dynamics", on_robot(build_inverse_dynamics), __name__),
+    Derivation("coriolis", on_robot(build_coriolis), __name__),
+    Derivation("euler_pose", on_robot(build_euler_pose), __name__),
+    Derivation("regressor", on_robot(build_regressor), __name__),
     Derivation("payload", build_payload, __name__, requires_payload),
 )

@@ -53,7 +53,7 @@ import casadi as cs
 from .errors import TaskError
 from .linalg import Cholesky, min_ratio
 from .ports import Derivation, Derived, Port, Signature
-from .robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, coriolis_matrix
+from .robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, coriolis_matrix, on_robot
 from .spatial import Inertia
 
 if TYPE_CHECKING:
@@ -320,17 +320,11 @@ def build_gravity_regressor(robot: Robot) -> Derived:
     return sig.function()
 
 
-def _on_robot(builder: Callable[[Robot], Derived]) -> Callable[[Task], Derived]:
-    def build(task: Task) -> Derived:
-        return builder(task.robot)
-    return build
-
-
 DERIVATIONS = (
-    Derivation("task_space_dynamics", _on_robot(build_task_space_dynamics), __name__,
+    Derivation("task_space_dynamics", on_robot(build_task_space_dynamics), __name__,
                requires_task_dofs("task_space_dynamics")),
-    Derivation("task_space_regressor", _on_robot(build_task_space_regressor), __name__,
+    Derivation("task_space_regressor", on_robot(build_task_space_regressor), __name__,
                requires_square("task_space_regressor")),
-    Derivation("gravity_regressor", _on_robot(build_gravity_regressor), __name__,
+    Derivation("gravity_regressor", on_robot(build_gravity_regressor), __name__,
                requires_task_dofs("gravity_regressor")),
 )
