@@ -63,15 +63,13 @@ from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, torque_command
 from ..task_space import GRAVITY_PARAMETERS_PER_BODY, joint_gravity_regressor
+from .parallel_tracking import DT_MAX, PORT_F_D, PORT_F_MEAS
 
 if TYPE_CHECKING:
     from ..task import Task
 
 M_TASK = 3
 """Task dimension m: the frame origin's position (Sec. 2.1: m = 3, translational)."""
-DT_MAX = 0.01
-"""s: the largest sample time accepted (100 Hz), below the contract's DT_RANGE[1]: the laws
-are continuous-time designs and the forward-Euler ι, θ̂ lag the loop by one sample."""
 
 WORLD = "world"
 
@@ -138,11 +136,6 @@ def n_gravity_parameters(task: Task) -> int:
 
 PORT_X_D = Port("m", "x_d", "(48), 002", "desired position of the frame origin (constant set "
                 "point)", frame=WORLD)
-PORT_F_D = Port("N", "f_d", "(48), 002", "desired force exerted BY the robot ON the "
-                "environment at the frame origin (f_d = f_d n, constant)", frame=WORLD)
-PORT_F_MEAS = Port("N", "f", "f = K (x - x_0), (14), 002", "measured contact force exerted BY "
-                   "the robot ON the environment at the frame origin (the f of (1)); the force "
-                   "error is delta_f = f_d - f_meas", frame=WORLD)
 PORT_DT = Port("s", "dt", "ι_next = ι + dt Δf", f"sample time, {DT_RANGE[0]!r} <= dt <= "
                f"{DT_MAX!r}", checks=("range",), bounds=(DT_RANGE[0], DT_MAX))
 PORT_Q_DOT_UNUSED = Port("rad/s|m/s", "q̇", PORT_Q_DOT.equation, "joint velocity (nv): read by "

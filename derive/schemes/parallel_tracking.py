@@ -72,13 +72,17 @@ from ..task_space import (
     task_space_model,
     task_space_regressor,
 )
-from .parallel_regulation import DT_MAX
 
 if TYPE_CHECKING:
     from ..task import Task
 
 WORLD = "world"
 PARAMETER_FRAME = "parameters in each body's joint frame"
+
+DT_MAX = 0.01
+"""s: the largest sample time accepted (100 Hz), below the contract's DT_RANGE[1]: the laws of
+both sections are continuous-time designs, and the forward-Euler integrals lag the loop by one
+sample."""
 
 PORT_X_D = Port("m", "x_d", "Δx = x_d − x, (20), 002", "desired position", frame=WORLD)
 PORT_X_D_DOT = Port("m/s", "ẋ_d", "(20), (42), 002", "desired velocity", frame=WORLD)

@@ -652,9 +652,9 @@ size_t panda_parallel_parallel_passivity_sizeof(int which);
  *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   x_d[3] desired position of the frame origin (constant set point)
  *       unit m; frame: world; symbol x_d; (48), 002
- *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
- *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *   f_d[3] desired force exerted BY the robot ON the environment (f_d n presses along the plane's normal n)
+ *       unit N; frame: world; symbol f_d; Deltaf = f_d - f, (21), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the task point (the paper's f; negate a sensor that reads the environment's force on the tool)
  *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   z[3] controller state: iota = int delta_f dt (3, N s)
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), 002
@@ -778,9 +778,9 @@ size_t panda_parallel_parallel_pid_sizeof(int which);
  *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   x_d[3] desired position of the frame origin (constant set point)
  *       unit m; frame: world; symbol x_d; (48), 002
- *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
- *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *   f_d[3] desired force exerted BY the robot ON the environment (f_d n presses along the plane's normal n)
+ *       unit N; frame: world; symbol f_d; Deltaf = f_d - f, (21), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the task point (the paper's f; negate a sensor that reads the environment's force on the tool)
  *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   z[31] controller state: (iota (3, N s), theta_hat (28, per body m, m c: kg, kg m))
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (48), (66), 002
@@ -910,9 +910,9 @@ size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
  *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
  *   x_d[3] desired position of the frame origin (constant set point)
  *       unit m; frame: world; symbol x_d; (48), 002
- *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
- *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *   f_d[3] desired force exerted BY the robot ON the environment (f_d n presses along the plane's normal n)
+ *       unit N; frame: world; symbol f_d; Deltaf = f_d - f, (21), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the task point (the paper's f; negate a sensor that reads the environment's force on the tool)
  *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   z[16] controller state: (iota (3, N s), chi (3, m: v = beta (x - chi)), phi (3, N), chi_q (7, rad|m: the same filter on q))
  *       unit per block (see description); frame: world (iota, chi, phi); joint space (chi_q); each body's joint frame (theta_hat); symbol z; (68)-(70), 002
@@ -1051,9 +1051,9 @@ size_t panda_parallel_parallel_output_feedback_sizeof(int which);
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
  *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
- *   f_d[3] desired force exerted BY the robot ON the environment at the frame origin (f_d = f_d n, constant)
- *       unit N; frame: world; symbol f_d; (48), 002
- *   f_meas[3] measured contact force exerted BY the robot ON the environment at the frame origin (the f of (1)); the force error is delta_f = f_d - f_meas
+ *   f_d[3] desired force exerted BY the robot ON the environment (f_d n presses along the plane's normal n)
+ *       unit N; frame: world; symbol f_d; Deltaf = f_d - f, (21), 002
+ *   f_meas[3] measured contact force exerted BY the robot ON the environment at the task point (the paper's f; negate a sensor that reads the environment's force on the tool)
  *       unit N; frame: world; symbol f; f = K (x - x_0), (14), 002
  *   alpha[1] filter pole (scalar, > 0)
  *       unit 1/s; symbol alpha; (68), (70), 002
