@@ -22,7 +22,7 @@ velocity); thetadot' = (J q_ddot + J'q_dot) - a_e - T_dot_beta = T betadot.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as cs
 
@@ -50,6 +50,7 @@ from ..robot import (
     PORT_Q,
     PORT_Q_DOT,
     PORT_TAU_0,
+    OperationalSpace,
     SymbolicRobot,
     operational_space,
     torque_command,
@@ -110,6 +111,8 @@ PORT_B = Port(_PHI, "B", "(7), (8), 000", "SPD map F6 -> M6 defining T' = B N "
 PORT_THETA = Port(_V, "θ", "(15), 000", "relative velocity J q_dot - v_e = T beta", frame=LWA)
 PORT_T_DOT_BETA = Port(_A, "Ṫβ", "(15), 000", "velocity-product term of the acceleration "
                        "constraint, N^T T_dot_beta = -Ndot^T theta", frame=LWA)
+PORT_V_E = Port(_V, "v_e", "(14), 000", "velocity of the environment body, LWA at the "
+                "operational frame", frame=LWA)
 PORT_F = Port(_F, "f", "(13), 000", "operational force command (tau = J^T f + null space)",
               frame=LWA)
 PORT_PHI_E = Port(_PHI, "Φ_e", "(14), 000", "environment inverse inertia, symmetric positive "
@@ -226,27 +229,46 @@ def build_contact(task: Task) -> Derived:
     where the task's contacts lose rank at this pose (two vertices with parallel normals whose
     lines of action coincide).
     """
-    contact = _contact(task)
-    robot = task.robot
     sig = Signature("contact")
-    q = sig.input("q", robot.nq, PORT_Q)
-    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
-    v_e = sig.input("v_e", 6, Port(_V, "v_e", "(14), 000", "velocity of the environment body, "
-                                   "LWA at the operational frame", frame=LWA))
-    sym = SymbolicRobot(robot, q)
+    q, q_dot, v_e = contact_inputs(sig, task)
+    c = contact_stage(task, SymbolicRobot(task.robot, q), q, q_dot, v_e)
+    sig.output("N", c.N, PORT_N)
+    sig.output("T", c.T, PORT_T)
+    sig.output("T_dot_beta", c.T_dot_beta, PORT_T_DOT_BETA)
+    sig.output("theta", c.theta, PORT_THETA)
+    sig.output("pivot_ratio", c.pivot_ratio, PORT_PIVOT_RATIO)
+    return sig.function()
+
+
+class ContactTerms(NamedTuple):
+    """The outputs of ``contact``: N (6 x r), T (6 x (6 - r)), T_dot_beta (6), theta (6) and
+    the pivot ratio of N^T N."""
+
+    N: cs.SX
+    T: cs.SX
+    T_dot_beta: cs.SX
+    theta: cs.SX
+    pivot_ratio: cs.SX
+
+
+def contact_inputs(sig: Signature, task: Task) -> tuple[cs.SX, cs.SX, cs.SX]:
+    """Declare the inputs of ``contact`` on ``sig``: q (nq), q_dot (nv), v_e (6)."""
+    q = sig.input("q", task.robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
+    return q, q_dot, sig.input("v_e", 6, PORT_V_E)
+
+
+def contact_stage(task: Task, sym: SymbolicRobot, q: cs.SX, q_dot: cs.SX, v_e: cs.SX
+                  ) -> ContactTerms:
+    """``build_contact``'s terms on the robot model ``sym`` (evaluated at the symbol q)."""
     oMf = sym.frame_placement()
-    N, T = contact_normals(contact, oMf.R, oMf.p)
+    N, T = contact_normals(_contact(task), oMf.R, oMf.p)
     theta = cs.mtimes(sym.frame_jacobian(), q_dot) - v_e
     qdot = cs.mtimes(sym.tangent_map(), q_dot)
     Ndot = cs.reshape(cs.jtimes(cs.vec(N), q, qdot), N.shape)
     gram = Cholesky(cs.mtimes(N.T, N))
-    sig.output("N", N, PORT_N)
-    sig.output("T", T, PORT_T)
-    sig.output("T_dot_beta", -cs.mtimes(N, gram.solve(cs.mtimes(Ndot.T, theta))),
-               PORT_T_DOT_BETA)
-    sig.output("theta", theta, PORT_THETA)
-    sig.output("pivot_ratio", gram.pivot_ratio, PORT_PIVOT_RATIO)
-    return sig.function()
+    return ContactTerms(N, T, -cs.mtimes(N, gram.solve(cs.mtimes(Ndot.T, theta))), theta,
+                        gram.pivot_ratio)
 
 
 def build_contact_dynamics(task: Task) -> Derived:
@@ -318,22 +340,47 @@ def build_decoupled_control(task: Task) -> Derived:
     b_e); tau = J^T f + (1 - J^T Jbar^T) tau_0 (tau_0: null-space torque, redundant arms).
     With an exact model the closed loop obeys thetadot' = thetadot'_comm and f_c = f_c_cmd.
     """
-    r = _rank(task)
-    robot = task.robot
     sig = Signature("decoupled_control")
-    q = sig.input("q", robot.nq, PORT_Q)
-    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    q = sig.input("q", task.robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
+    r = _rank(task)
     N = sig.input("N", 6, r, PORT_N)
     T = sig.input("T", 6, 6 - r, PORT_T)
     Tdb = sig.input("T_dot_beta", 6, PORT_T_DOT_BETA)
-    Phi_e = sig.input("Phi_e", 6, 6, PORT_PHI_E)
-    b_e = sig.input("b_e", 6, PORT_B_E)
-    A = sig.input("A", 6, 6, PORT_A)
-    B = sig.input("B", 6, 6, PORT_B)
-    theta_dot_prime_u = sig.input("theta_dot_prime_u", 6, PORT_THETA_DOT_PRIME_U)
+    Phi_e, b_e, A, B, theta_dot_prime_u = decoupled_inputs(sig)
     f_c_u = sig.input("f_c_u", 6, PORT_F_C_U)
-    tau_0 = sig.input("tau_0", robot.nv, PORT_TAU_0)
-    osp = operational_space(SymbolicRobot(robot, q), q_dot)
+    tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
+    d = decoupled_stage(operational_space(SymbolicRobot(task.robot, q), q_dot), N, T, Tdb,
+                        Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0)
+    decoupled_outputs(sig, task, q, q_dot, d)
+    sig.output("pivot_ratio", d.pivot_ratio, PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
+    return sig.function()
+
+
+class DecoupledTerms(NamedTuple):
+    """The outputs of ``decoupled_control``: tau (nv), f, thetadot'_comm, f_c_cmd (6) and the
+    pivot ratio of M, Lambda_inv, N^T B N and T^T A T."""
+
+    tau: cs.SX
+    f: cs.SX
+    theta_dot_prime_cmd: cs.SX
+    f_c_cmd: cs.SX
+    pivot_ratio: cs.SX
+
+
+def decoupled_inputs(sig: Signature) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX, cs.SX]:
+    """Declare the inputs of ``decoupled_control`` that no other stage of a tick gives:
+    Phi_e (6 x 6), b_e (6), A, B (6 x 6), theta_dot_prime_u (6)."""
+    return (sig.input("Phi_e", 6, 6, PORT_PHI_E), sig.input("b_e", 6, PORT_B_E),
+            sig.input("A", 6, 6, PORT_A), sig.input("B", 6, 6, PORT_B),
+            sig.input("theta_dot_prime_u", 6, PORT_THETA_DOT_PRIME_U))
+
+
+def decoupled_stage(osp: OperationalSpace, N: cs.SX, T: cs.SX, Tdb: cs.SX, Phi_e: cs.SX,
+                    b_e: cs.SX, A: cs.SX, B: cs.SX, theta_dot_prime_u: cs.SX, f_c_u: cs.SX,
+                    tau_0: cs.SX) -> DecoupledTerms:
+    """``build_decoupled_control``'s terms on the operational-space model ``osp``."""
     BN = cs.mtimes(B, N)
     KN = Cholesky(cs.mtimes(N.T, BN))
     theta_dot_prime_cmd = theta_dot_prime_u - cs.mtimes(
@@ -343,17 +390,21 @@ def build_decoupled_control(task: Task) -> Derived:
     f_c_cmd = f_c_u - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_c_u)))
     accel = theta_dot_prime_cmd + cs.mtimes(Phi_e, f_c_cmd) + Tdb + b_e
     f = osp.lambda_times(accel + osp.bias) + f_c_cmd
-    torque_command(sig, task, q, q_dot, osp.torque(f, tau_0), PORT_TAU_CMD)
-    sig.output("f", f, PORT_F)
-    sig.output("theta_dot_prime_cmd", theta_dot_prime_cmd,
+    return DecoupledTerms(osp.torque(f, tau_0), f, theta_dot_prime_cmd, f_c_cmd,
+                          min_ratio(osp.pivot_ratio, KN.pivot_ratio, KT.pivot_ratio))
+
+
+def decoupled_outputs(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, d: DecoupledTerms
+                      ) -> None:
+    """Declare tau (with tau_unsaturated, tau_safe: ``torque_command``), f, thetadot'_comm
+    and f_c_cmd on ``sig``."""
+    torque_command(sig, task, q, q_dot, d.tau, PORT_TAU_CMD)
+    sig.output("f", d.f, PORT_F)
+    sig.output("theta_dot_prime_cmd", d.theta_dot_prime_cmd,
                Port(_A, "θ̇'_comm", "(24), 000", "filtered motion command "
                     "Omega_m(B) theta_dot_prime_u", frame=LWA))
-    sig.output("f_c_cmd", f_c_cmd, Port(_F, "f_c_cmd", "(25), 000", "filtered force command "
-                                        "Omega_f(A) f_c_u", frame=LWA))
-    sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, KN.pivot_ratio, KT.pivot_ratio),
-               PORT_PIVOT_RATIO)
-    sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
-    return sig.function()
+    sig.output("f_c_cmd", d.f_c_cmd, Port(_F, "f_c_cmd", "(25), 000", "filtered force command "
+                                          "Omega_f(A) f_c_u", frame=LWA))
 
 
 def build_force_loop(task: Task) -> Derived:
@@ -367,13 +418,45 @@ def build_force_loop(task: Task) -> Derived:
     theta^T Omega_f(Lambda_0o) f_meas (zero while the contacts hold); stability: the gains'
     condition (``force_loop_stability``); alpha_d >= 0 on a unilateral contact.
     """
-    r = _rank(task)
     sig = Signature("force_loop")
-    f_meas = sig.input("f_meas", 6, Port(_F, "f'_meas", "Fig. 5, 000", "measured wrench, "
-                                         "object gravity and velocity terms removed, LWA at "
-                                         "the operational frame", frame=LWA))
+    f_meas = sig.input("f_meas", 6, PORT_F_MEAS)
     theta = sig.input("theta", 6, PORT_THETA)
-    N = sig.input("N", 6, r, PORT_N)
+    N = sig.input("N", 6, _rank(task), PORT_N)
+    fl = force_loop_stage(N, theta, f_meas, *force_loop_inputs(sig, task))
+    sig.output("alpha_meas", fl.alpha_meas, PORT_ALPHA_MEAS)
+    sig.output("f_c_u", fl.f_c_u, PORT_F_C_U)
+    force_loop_outputs(sig, fl)
+    sig.output("pivot_ratio", fl.pivot_ratio, PORT_PIVOT_RATIO)
+    sig.output("stability", fl.stability, PORT_STABILITY)
+    return sig.function()
+
+
+class ForceLoopTerms(NamedTuple):
+    """The outputs of ``force_loop``: alpha_meas (r), f_c_u (6), z_next (r), the two powers,
+    the pivot ratio of Lambda_0o and N^T Lambda_0o^-1 N, and the gains' stability condition."""
+
+    alpha_meas: cs.SX
+    f_c_u: cs.SX
+    z_next: cs.SX
+    power: cs.SX
+    power_projected: cs.SX
+    pivot_ratio: cs.SX
+    stability: cs.SX
+
+
+PORT_F_MEAS = Port(_F, "f'_meas", "Fig. 5, 000", "measured wrench, object gravity and velocity "
+                   "terms removed, LWA at the operational frame", frame=LWA)
+PORT_ALPHA_MEAS = Port("N", "α_meas", "Fig. 5, 000", "measured contact force magnitudes",
+                       frame=_ON_N)
+PORT_STABILITY = Port("1", "", "min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), "
+                      "derive/proofs/force_loop_000.py", "the gains inside the sampled loop's "
+                      "stability region (> 0); else STATUS_INVALID_INPUT", checks=("condition",))
+
+
+def force_loop_inputs(sig: Signature, task: Task) -> tuple[cs.SX, ...]:
+    """Declare the inputs of ``force_loop`` that no other stage of a tick gives: Lambda_0o
+    (6 x 6), alpha_d, z, k_p, k_i (r each; alpha_d >= 0 on a unilateral contact), dt."""
+    r = _rank(task)
     L0o = sig.input("Lambda_0o", 6, 6, Port(_LAMBDA, "Λ_0o", "Fig. 5, 000", "spatial inertia "
                                             "of the held object, LWA at the operational frame",
                                             frame=LWA, checks=("symmetric",)))
@@ -393,28 +476,33 @@ def build_force_loop(task: Task) -> Derived:
                                    checks=("nonnegative",)))
     dt = sig.input("dt", 1, Port("s", "Δt", "z⁺ = z + Δt e, Fig. 5, 000", "sample time",
                                  checks=("range",), bounds=DT_RANGE))
+    return L0o, alpha_d, z, k_p, k_i, dt
+
+
+def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d: cs.SX,
+                     z: cs.SX, k_p: cs.SX, k_i: cs.SX, dt: cs.SX) -> ForceLoopTerms:
+    """``build_force_loop``'s terms for the contact normals N and relative velocity theta."""
     obj = Cholesky(L0o)
     G = obj.solve(N)  # Lambda_0o^-1 N
     K = Cholesky(cs.mtimes(N.T, G))
     alpha_meas = K.solve(cs.mtimes(G.T, f_meas))
     e = alpha_d - alpha_meas
     z_next = z + dt * e
-    sig.output("alpha_meas", alpha_meas, Port("N", "α_meas", "Fig. 5, 000", "measured contact "
-                                              "force magnitudes", frame=_ON_N))
-    sig.output("f_c_u", cs.mtimes(N, alpha_d + k_p * e + k_i * z_next), PORT_F_C_U)
-    sig.output("z_next", z_next, Port("N s", "z⁺", "z⁺ = z + Δt e, Fig. 5, 000", "integrator "
-                                      "state after this tick", frame=_ON_N))
-    sig.output("power", cs.dot(theta, f_meas), Port("W", "ϑᵀ f'_meas", "Fig. 6, 000",
-                                                    "power of the measured wrench"))
-    sig.output("power_projected", cs.dot(theta, cs.mtimes(N, alpha_meas)),
+    return ForceLoopTerms(alpha_meas, cs.mtimes(N, alpha_d + k_p * e + k_i * z_next), z_next,
+                          cs.dot(theta, f_meas), cs.dot(theta, cs.mtimes(N, alpha_meas)),
+                          min_ratio(obj.pivot_ratio, K.pivot_ratio),
+                          force_loop_stability(k_p, k_i, dt))
+
+
+def force_loop_outputs(sig: Signature, fl: ForceLoopTerms) -> None:
+    """Declare z_next, power and power_projected on ``sig``."""
+    sig.output("z_next", fl.z_next, Port("N s", "z⁺", "z⁺ = z + Δt e, Fig. 5, 000", "integrator "
+                                         "state after this tick", frame=_ON_N))
+    sig.output("power", fl.power, Port("W", "ϑᵀ f'_meas", "Fig. 6, 000",
+                                       "power of the measured wrench"))
+    sig.output("power_projected", fl.power_projected,
                Port("W", "ϑᵀ Ω_f f'_meas", "Figs. 6-7, 000", "power of the projected wrench: "
                     "zero while the contacts hold"))
-    sig.output("pivot_ratio", min_ratio(obj.pivot_ratio, K.pivot_ratio), PORT_PIVOT_RATIO)
-    sig.output("stability", force_loop_stability(k_p, k_i, dt),
-               Port("1", "", "min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), "
-                    "derive/proofs/force_loop_000.py", "the gains inside the sampled loop's "
-                    "stability region (> 0); else STATUS_INVALID_INPUT", checks=("condition",)))
-    return sig.function()
 
 
 def force_loop_stability(k_p: cs.SX, k_i: cs.SX, dt: cs.SX) -> cs.SX:
