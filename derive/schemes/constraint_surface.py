@@ -429,6 +429,15 @@ def build_surface_dynamics(task: Task) -> Derived:
     return sig.function()
 
 
+def cole_inputs(sig: Signature, task: Task, spec: SurfaceSpec) -> LawInputs:
+    """Declare the inputs of ``cole_control`` on ``sig`` (``law_inputs`` with the measured
+    wrench w: 6 for a pose, a force of 3 for a position)."""
+    return law_inputs(sig, task, spec, 6 if spec.space == "pose" else 3,
+                      Port("N, N m", "w", "f_c = Pᵀ w, (8), 001", "measured wrench (force "
+                           "for m = 3) applied by the robot to the surface, LWA at the "
+                           "operational frame", frame=LWA))
+
+
 def build_cole_control(task: Task) -> Derived:
     """cole_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
     k_f, dt)
@@ -448,22 +457,27 @@ def build_cole_control(task: Task) -> Derived:
     """
     spec = surface_spec(task)
     sig = Signature("cole_control")
-    (q, q_dot, u_guess, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f,
-     dt) = law_inputs(sig, task, spec, 6 if spec.space == "pose" else 3,
-                      Port("N, N m", "w", "f_c = Pᵀ w, (8), 001", "measured wrench (force "
-                           "for m = 3) applied by the robot to the surface, LWA at the "
-                           "operational frame", frame=LWA))
-    pose = _Pose(task, q, q_dot)
-    u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
-    d = _dynamics_terms(task, pose, q_dot, u, u_dot)
+    li = cole_inputs(sig, task, spec)
+    pose = _Pose(task, li.q, li.q_dot)
+    cole_outputs(sig, task, spec, li, pose)
+    return sig.function()
+
+
+def cole_outputs(sig: Signature, task: Task, spec: SurfaceSpec, li: LawInputs, pose: _Pose
+                 ) -> None:
+    """Declare the outputs of ``cole_control`` on ``sig`` from the law's inputs ``li`` and the
+    measured pose ``pose`` (u, u' from ``measure_coordinates``, then the law (24))."""
+    u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, li.q_dot),
+                                                 li.u_guess)
+    d = _dynamics_terms(task, pose, li.q_dot, u, u_dot)
     BtB = Cholesky(cs.mtimes(d.B.T, d.B))
-    lam = BtB.solve(cs.mtimes(d.B.T, cs.mtimes(pose.P_T, f_meas)))
-    e_r, e_rd = wrap_angles(u_d - u, spec.angle_parameters), u_dot_d - u_dot
-    e_f = lambda_d - lam
-    z_next = z + dt * e_f
-    tau = (cs.mtimes(d.M, cs.mtimes(d.H, u_ddot_d + k_v * e_rd + k_p * e_r)) + d.N_cal
-           + cs.mtimes(pose.J.T, cs.mtimes(d.B, lambda_d + k_f * z_next)))
-    torque_command(sig, task, q, q_dot, tau, PORT_TAU)
+    lam = BtB.solve(cs.mtimes(d.B.T, cs.mtimes(pose.P_T, li.f_meas)))
+    e_r, e_rd = wrap_angles(li.u_d - u, spec.angle_parameters), li.u_dot_d - u_dot
+    e_f = li.lambda_d - lam
+    z_next = li.z + li.dt * e_f
+    tau = (cs.mtimes(d.M, cs.mtimes(d.H, li.u_ddot_d + li.k_v * e_rd + li.k_p * e_r)) + d.N_cal
+           + cs.mtimes(pose.J.T, cs.mtimes(d.B, li.lambda_d + li.k_f * z_next)))
+    torque_command(sig, task, li.q, li.q_dot, tau, PORT_TAU)
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
     sig.output("lambda", lam, PORT_LAMBDA)
@@ -473,8 +487,7 @@ def build_cole_control(task: Task) -> Derived:
     sig.output("residual", surface_residual(spec, pose.X, phi),
                checked_residual(PORT_RESIDUAL, task))
     sig.output("pivot_ratio", min_ratio(d.pivot, pivot_u, BtB.pivot_ratio), PORT_PIVOT_RATIO)
-    unilateral_condition(sig, spec, lambda_d)
-    return sig.function()
+    unilateral_condition(sig, spec, li.lambda_d)
 
 
 DERIVATIONS = (
