@@ -146,7 +146,7 @@ PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky piv
                         "the threshold the call returns STATUS_SINGULAR", checks=("pivot",))
 
 
-class _Pose:
+class MeasuredPose:
     """X(q), J = dX/dq (m x nv), J' q', P^T (maps the LWA wrench to the X-dual force) and
     ``euler`` (``euler_guard`` of the measured angles; 1 for a position)."""
 
@@ -332,7 +332,7 @@ def build_surface_coordinates(task: Task) -> Derived:
     q = sig.input("q", task.robot.nq, PORT_Q)
     q_dot = sig.input("q_dot", task.robot.nv, PORT_Q_DOT)
     u_guess = guess_input(sig, spec)
-    pose = _Pose(task, q, q_dot)
+    pose = MeasuredPose(task, q, q_dot)
     u, u_dot, phi, pivot_u = measure_coordinates(spec, pose.X, cs.mtimes(pose.J, q_dot), u_guess)
     sig.output("u", u, PORT_U)
     sig.output("u_dot", u_dot, PORT_U_DOT)
@@ -359,7 +359,7 @@ class _Dynamics(NamedTuple):
     pivot: cs.SX
 
 
-def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.SX
+def _dynamics_terms(task: Task, pose: MeasuredPose, q_dot: cs.SX, u: cs.SX, u_dot: cs.SX
                     ) -> _Dynamics:
     spec = surface_spec(task)
     sym = pose.sym
@@ -377,7 +377,7 @@ def _dynamics_terms(task: Task, pose: _Pose, q_dot: cs.SX, u: cs.SX, u_dot: cs.S
                      min_ratio(JJt.pivot_ratio, pose.euler, B_ratio))
 
 
-def solve_surface_dynamics(pose: _Pose, d: _Dynamics, tau: cs.SX) -> tuple[cs.SX, cs.SX,
+def solve_surface_dynamics(pose: MeasuredPose, d: _Dynamics, tau: cs.SX) -> tuple[cs.SX, cs.SX,
                                                                             cs.SX]:
     """(u'', lambda, pivot ratio) of M H u'' + J^T B lambda = tau - N_cal (15) by guarded
     Cholesky factorisations instead of a general solve: with b = tau - N_cal, J M^-1 times
@@ -414,7 +414,7 @@ def build_surface_dynamics(task: Task) -> Derived:
     u_dot = sig.input("u_dot", spec.r, PORT_U_DOT)
     tau = sig.input("tau", task.robot.nv, Port("N m|N", "τ", "M H ü + 𝒩 = τ − Jᵀ B λ, (15), 001",
                                                "joint torque applied"))
-    pose = _Pose(task, q, q_dot)
+    pose = MeasuredPose(task, q, q_dot)
     d = _dynamics_terms(task, pose, q_dot, u, u_dot)
     u_ddot, lam, pivot = solve_surface_dynamics(pose, d, tau)
     sig.output("H", d.H, Port("entry (i, j): unit of q_i (rad|m) per unit of u_j", "H",
@@ -458,12 +458,12 @@ def build_cole_control(task: Task) -> Derived:
     spec = surface_spec(task)
     sig = Signature("cole_control")
     li = cole_inputs(sig, task, spec)
-    pose = _Pose(task, li.q, li.q_dot)
+    pose = MeasuredPose(task, li.q, li.q_dot)
     cole_outputs(sig, task, spec, li, pose)
     return sig.function()
 
 
-def cole_outputs(sig: Signature, task: Task, spec: SurfaceSpec, li: LawInputs, pose: _Pose
+def cole_outputs(sig: Signature, task: Task, spec: SurfaceSpec, li: LawInputs, pose: MeasuredPose
                  ) -> None:
     """Declare the outputs of ``cole_control`` on ``sig`` from the law's inputs ``li`` and the
     measured pose ``pose`` (u, u' from ``measure_coordinates``, then the law (24))."""
