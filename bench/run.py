@@ -56,6 +56,15 @@ TARGETS = {
 }
 HEADLINE = {"dynamics": "panda", "decoupled_control": "panda_rod"}
 CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
+# Counted with cachegrind (host-independent): every tick's stages, the fused ticks, dynamics.
+COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
+           "surface_coordinates", "cole_control", "tick_001")
+TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
+               "tick_001": ("surface_coordinates", "cole_control")}
+# Simulated caches (size, associativity, line; bytes), fixed so that the counts do not depend
+# on the host: 32 KiB 8-way first-level caches and an 8 MiB last level, 64-byte lines.
+COUNT_KEYS = ("instructions", "I1_misses", "D1_misses")
+CACHES = {"I1": (32768, 8, 64), "D1": (32768, 8, 64), "LL": (8388608, 16, 64)}
 
 
 # --- inputs ------------------------------------------------------------------------------------
@@ -84,7 +93,18 @@ def draw_inputs(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generato
         else:
             value = rng.standard_normal(port.shape)
         values[port.name] = np.asarray(value, dtype=float).reshape(port.shape)
+    if "N" in values and "T" in values:  # N^T T = 0 (000 (3), the orthogonality check)
+        N = values["N"]
+        values["T"] = _complement(N)
+        if "N_prime" in values:  # complements of N and of T (000 (3), (4))
+            values["N_prime"] = values["T"] + N @ rng.standard_normal((N.shape[1], 6 - N.shape[1]))
+            values["T_prime"] = N + values["T"] @ rng.standard_normal((6 - N.shape[1], N.shape[1]))
     return values
+
+
+def _complement(N: np.ndarray) -> np.ndarray:
+    """An orthonormal basis of null(N^T) (SVD): the T of a random N."""
+    return np.linalg.svd(N)[0][:, N.shape[1]:]
 
 
 def input_pool(fn: GeneratedFunction, model: pin.Model, rng: np.random.Generator,
@@ -129,7 +149,7 @@ def _run_json(cmd: list[str]) -> list[dict[str, Any]]:
     return [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
 
 
-def build_harness(task: str, functions: list[str], build: Path) -> Path:
+def build_harness(task: str, functions: list[str], build: Path) -> tuple[Path, Path]:
     folder = ROOT / "generated" / task
     table = build / "table.h"
     entries = " ".join(f'X({task}_{fn}, "{fn}")' for fn in functions)
@@ -148,7 +168,7 @@ def build_harness(task: str, functions: list[str], build: Path) -> Path:
     heap = sorted(set(undefined) & {"malloc", "calloc", "realloc", "free", "aligned_alloc"})
     if heap:
         raise RuntimeError(f"generated/{task}/{task}.c references {heap}")
-    return exe
+    return exe, obj
 
 
 def cmeel_prefix() -> Path:
@@ -185,13 +205,73 @@ def build_pinocchio(build: Path) -> Path:
     return exe
 
 
+def cachegrind(cmd: list[str], env: dict[str, str], out: Path) -> dict[str, int]:
+    """Totals of one run under ``valgrind --tool=cachegrind --cache-sim=yes`` with the caches
+    of CACHES: instructions (Ir), I1 misses (I1mr), D1 misses (D1mr + D1mw)."""
+    caches = [f"--{k}={','.join(map(str, v))}" for k, v in CACHES.items()]
+    proc = subprocess.run(["valgrind", "--tool=cachegrind", "--cache-sim=yes", *caches,
+                           f"--cachegrind-out-file={out}", *cmd],
+                          capture_output=True, text=True, env={**os.environ, **env}, check=False)
+    if proc.returncode != 0:
+        raise RuntimeError(f"cachegrind {' '.join(cmd)} failed ({proc.returncode}):\n"
+                           f"{proc.stderr[-2000:]}")
+    text = out.read_text()
+    events = re.search(r"^events:\s*(.*)$", text, re.M)
+    summary = re.search(r"^summary:\s*(.*)$", text, re.M)
+    if events is None or summary is None:
+        raise RuntimeError(f"no cachegrind summary in {out}")
+    totals = dict(zip(events.group(1).split(), map(int, summary.group(1).split()), strict=True))
+    refused = [json.loads(line)["refused"] for line in proc.stdout.splitlines()
+               if '"refused"' in line]
+    return {"instructions": totals["Ir"], "I1_misses": totals["I1mr"],
+            "D1_misses": totals["D1mr"] + totals["D1mw"], "refused": sum(refused)}
+
+
+def count_per_call(cmd: list[str], name: str, calls: tuple[int, int], out: Path
+                   ) -> dict[str, float]:
+    """Per call of ``name``: the difference of two cachegrind runs of ``cmd`` in count mode
+    (timing.h: BENCH_COUNT_ONLY, BENCH_COUNT_CALLS) with calls[0] and calls[1] calls cycling
+    through the pool, over calls[1] - calls[0] (the start-up and pool reading cancel)."""
+    runs = [cachegrind(cmd, {"BENCH_COUNT_ONLY": name, "BENCH_COUNT_CALLS": str(k)},
+                       out / f"cachegrind.{name}.{k}") for k in calls]
+    per_call = {key: (runs[1][key] - runs[0][key]) / (calls[1] - calls[0])
+                for key in ("instructions", "I1_misses", "D1_misses")}
+    return {**per_call, "refused_fraction": runs[1]["refused"] / calls[1]}
+
+
+def text_sizes(task: str, functions: list[str], obj: Path) -> dict[str, dict[str, int]]:
+    """.text bytes per function in the object file: ``kernel`` (the CasADi kernel the public
+    ``<task>_<fn>`` calls) and ``wrapper`` (``<task>_<fn>_eval`` with its static helpers
+    ``_refuse``, ``_zero`` and the safe kernel, where present)."""
+    source = (ROOT / "generated" / task / f"{task}.c").read_text()
+    sizes: dict[str, int] = {}
+    for line in subprocess.run(["nm", "-S", str(obj)], capture_output=True, text=True,
+                               check=True).stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tT":
+            sizes[parts[3].split(".")[0]] = sizes.get(parts[3].split(".")[0], 0) + int(parts[1], 16)
+
+    def kernel(c_name: str) -> int:
+        m = re.search(rf"int {c_name}\(const casadi_real\*\* arg[^{{]*{{\s*return casadi_f(\d+)\(",
+                      source)
+        return sizes.get(f"{task}__f{m.group(1)}", 0) if m else 0
+
+    return {fn: {"kernel": kernel(f"{task}_{fn}"),
+                 "wrapper": sum(sizes.get(f"{task}_{fn}{suffix}", 0)
+                                for suffix in ("_eval", "_refuse", "_zero", "_clip_safe"))
+                 + kernel(f"{task}_{fn}_safe")} for fn in functions}
+
+
 # --- the parts of the run ------------------------------------------------------------------------
 
 def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe: Path | None,
-               rng: np.random.Generator, python_calls: int, batch_count: int) -> dict[str, Any]:
+               rng: np.random.Generator, python_calls: int, batch_count: int,
+               count_calls: tuple[int, int]) -> dict[str, Any]:
     """C (and Pinocchio) timings of every function of the task; on the same pools, the Python
     single-call cost of `dynamics` and `decoupled_control` and, if ``batch_count``, the
-    `.batch` throughput of `dynamics`."""
+    `.batch` throughput of `dynamics`; cachegrind counts per call (``count_calls``) of the
+    COUNTED functions on both sides, .text per function, and per fused tick the counts of its
+    separate stages together."""
     folder = ROOT / "generated" / task_name
     manifest = json.loads((folder / "manifest.json").read_text())
     task = load_task(ROOT / "tasks" / manifest["task"]["file"])
@@ -203,7 +283,7 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
     for name in functions:
         pools[name], redrawn[name] = input_pool(module[name], task.robot.model, rng, POOL_SIZE)
         write_pool(module[name], pools[name], out / f"{name}.in")
-    harness = build_harness(task_name, functions, out)
+    harness, obj = build_harness(task_name, functions, out)
     lines = _run_json([str(harness), str(out), str(calls), str(reps)])
     header, stats = lines[0], {str(s["name"]): s for s in lines[1:]}
     result: dict[str, Any] = {"task": task_name, "harness": header, "functions": {}}
@@ -211,6 +291,12 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
         entry = {"sx_operations": manifest["functions"][name]["sx_operations"],
                  "c": stats[name], "failed_draws": redrawn[name]}
         result["functions"][name] = entry
+    for name, size in text_sizes(task_name, functions, obj).items():
+        result["functions"][name]["text_bytes"] = size
+    for name in functions:
+        if name in COUNTED:
+            result["functions"][name]["counts"] = count_per_call(
+                [str(harness), str(out), "1", "1"], name, count_calls, out)
     if pinocchio_exe is not None and "dynamics" in functions:
         result["pinocchio"] = bench_pinocchio(task, module, pools, out, pinocchio_exe, calls,
                                               reps)
@@ -218,6 +304,12 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
             entry = result["functions"][name]
             entry["pinocchio"] = pstats
             entry["ratio"] = pstats["median_ns"] / max(entry["c"]["median_ns"], 1e-9)
+            entry["pinocchio_counts"] = count_per_call(
+                result["pinocchio"]["command"], name, count_calls, out / "pinocchio")
+            entry["count_ratio"] = {k: entry["pinocchio_counts"][k] / max(entry["counts"][k], 1e-9)
+                                    for k in COUNT_KEYS}
+    result["ticks"] = {tick: tick_counts(result["functions"], tick) for tick in TICK_STAGES
+                       if tick in functions}
     result["python"] = {name: python_overhead(module[name], pools[name][:64],
                                               stats[name]["median_ns"], python_calls)
                         for name in ("dynamics", "decoupled_control") if name in functions}
@@ -234,9 +326,10 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
     task.robot.model.saveToBinary(str(model_file))
     has_dec = "decoupled_control" in pools
     rank = task.contact.rank if has_dec else 0
-    lines = _run_json([str(exe), str(model_file), str(task.robot.frame_id), str(rank),
-                       str(out / "dynamics.in"), str(out / "decoupled_control.in"),
-                       str(calls), str(reps), str(out)])
+    command = [str(exe), str(model_file), str(task.robot.frame_id), str(rank),
+               str(out / "dynamics.in"), str(out / "decoupled_control.in")]
+    (out / "pinocchio").mkdir(exist_ok=True)
+    lines = _run_json([*command, str(calls), str(reps), str(out)])
     timing = {str(s["name"]): s for s in lines[1:]}
     agreement = {}
     compared = {"dynamics": ["M", "h", "g", "oMf", "J", "J_dot_q_dot"],
@@ -261,7 +354,26 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
         if worst > 1e-8:
             raise RuntimeError(f"{task.name}.{name}: Pinocchio and the generated code disagree "
                                f"by {worst:.2e}: the pipelines do not compute the same thing")
-    return {"timing": timing, "max_relative_difference": agreement, "harness": lines[0]}
+    return {"timing": timing, "max_relative_difference": agreement, "harness": lines[0],
+            "command": [*command, "1", "1", str(out / "pinocchio")]}
+
+
+def tick_counts(functions: dict[str, Any], tick: str) -> dict[str, Any]:
+    """A fused tick's cachegrind counts and .text against its separate stages' together (each
+    stage counted in its own loop), and against Pinocchio's decoupled_control where measured
+    (the part of the tick Pinocchio's pipeline computes: a lower bound of its tick)."""
+    stages = TICK_STAGES[tick]
+    separate = {k: sum(functions[f]["counts"][k] for f in stages) for k in COUNT_KEYS}
+    entry: dict[str, Any] = {
+        "stages": list(stages), "fused": functions[tick]["counts"], "separate": separate,
+        "fused_text_bytes": sum(functions[tick]["text_bytes"].values()),
+        "separate_text_bytes": sum(sum(functions[f]["text_bytes"].values()) for f in stages)}
+    pin_dec = functions.get("decoupled_control", {}).get("pinocchio_counts")
+    if tick == "tick_000" and pin_dec is not None:
+        entry["pinocchio_decoupled_control"] = pin_dec
+        entry["pinocchio_decoupled_control_over_fused"] = {
+            k: pin_dec[k] / max(entry["fused"][k], 1e-9) for k in COUNT_KEYS}
+    return entry
 
 
 def python_overhead(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], c_ns: float,
@@ -390,9 +502,21 @@ def machine() -> dict[str, Any]:
     except (OSError, IndexError):
         pass
     cc = subprocess.run([compiler(), "--version"], capture_output=True, text=True).stdout
-    return {"cpu": cpu, "cores": os.cpu_count(), "compiler": cc.splitlines()[0],
+    try:
+        mhz = sorted({float(x) for x in re.findall(r"cpu MHz\s*:\s*([\d.]+)",
+                                                  Path("/proc/cpuinfo").read_text())})
+    except OSError:
+        mhz = []
+    lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
+    caches = {m.group(1): m.group(2).strip() for m in
+              re.finditer(r"^(L1d|L1i|L2|L3) cache:\s*(.*)$", lscpu, re.M)}
+    valgrind = subprocess.run(["valgrind", "--version"], capture_output=True, text=True,
+                              check=False).stdout.strip()
+    return {"cpu": cpu, "cores": os.cpu_count(), "cpu_mhz": mhz, "caches": caches,
+            "compiler": cc.splitlines()[0],
             "cflags": " ".join(f for f in CFLAGS if f not in ("-fPIC", "-shared")),
-            "python": platform.python_version(), "pin": pin.__version__}
+            "python": platform.python_version(), "pin": pin.__version__,
+            "valgrind": valgrind, "simulated_caches": {k: list(v) for k, v in CACHES.items()}}
 
 
 def table(results: list[dict[str, Any]]) -> str:
@@ -408,6 +532,35 @@ def table(results: list[dict[str, Any]]) -> str:
                          f"{c['median_ns']:8.0f} {c['p99_ns']:8.0f} {pmed} {ratio} "
                          f"{c['allocations']:6d}")
     return "\n".join(lines) + "\n(ns per call; ratio = Pinocchio / generated)"
+
+
+def count_table(results: list[dict[str, Any]]) -> str:
+    """Per call, cachegrind: instructions, I1 and D1 misses of the generated C and of
+    Pinocchio, their ratios, and the .text of each counted function."""
+    head = (f"{'task':16s} {'function':20s} {'instr':>8s} {'I1 miss':>8s} {'D1 miss':>8s} "
+            f"{'Pin instr':>9s} {'Pin I1':>7s} {'Pin D1':>7s} {'ratio I/I1/D1':>17s} "
+            f"{'.text':>7s}")
+    lines = [head, "-" * len(head)]
+    for res in results:
+        for name, e in res["functions"].items():
+            if "counts" not in e:
+                continue
+            c, p = e["counts"], e.get("pinocchio_counts")
+            pin_cols = (f"{p['instructions']:9.0f} {p['I1_misses']:7.1f} {p['D1_misses']:7.1f} "
+                        + "/".join(f"{e['count_ratio'][k]:.2f}" for k in COUNT_KEYS).rjust(17)
+                        if p else f"{'':9s} {'':7s} {'':7s} {'':17s}")
+            lines.append(f"{res['task']:16s} {name:20s} {c['instructions']:8.0f} "
+                         f"{c['I1_misses']:8.1f} {c['D1_misses']:8.1f} {pin_cols} "
+                         f"{sum(e['text_bytes'].values()):7d}")
+        for tick, t in res["ticks"].items():
+            lines.append(f"{res['task']:16s} {' + '.join(t['stages'])}: instr "
+                         f"{t['separate']['instructions']:.0f}, I1 {t['separate']['I1_misses']:.1f}"
+                         f", D1 {t['separate']['D1_misses']:.1f}, .text "
+                         f"{t['separate_text_bytes']} (fused {tick}: "
+                         f"{t['fused']['instructions']:.0f}, {t['fused']['I1_misses']:.1f}, "
+                         f"{t['fused']['D1_misses']:.1f}, {t['fused_text_bytes']})")
+    return "\n".join(lines) + "\n(cachegrind per call, simulated caches " + ", ".join(
+        f"{k} {v[0] // 1024} KiB {v[1]}-way" for k, v in CACHES.items()) + ")"
 
 
 def targets(results: list[dict[str, Any]], python: dict[str, Any],
@@ -468,7 +621,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"timing {task} ...", flush=True)
         results.append(bench_task(task, build, args.calls, args.reps, pinocchio_exe, rng,
                                   2000 if args.quick else 20000,
-                                  (10_000 if args.quick else 100_000) * (task == batch_task)))
+                                  (10_000 if args.quick else 100_000) * (task == batch_task),
+                                  (100, 300) if args.quick else (1000, 3000)))
     report: dict[str, Any] = {"machine": machine(), "calls_per_rep": args.calls,
                               "reps": args.reps, "tasks": results}
     python: dict[str, Any] = {
@@ -479,6 +633,7 @@ def main(argv: list[str] | None = None) -> int:
     }
     report["python"] = python
     print(table(results))
+    print(count_table(results))
     print(json.dumps(python, indent=1))
     status = 0
     if not args.quick:

@@ -136,9 +136,25 @@ typedef int (*bench_run)(void* ctx, long k);
  * prints one JSON line of bench_print_stats. */
 static void bench_time_calls(const char* name, bench_run run, void* ctx, long records,
                              long calls, int reps, long long overhead) {
-  long long start = bench_now_ns(), *samples;
+  long long start, *samples;
   long k, bad = 0, allocs;
   int r;
+  const char* only = getenv("BENCH_COUNT_ONLY");
+  if (only) {  /* count mode (bench/run.py under valgrind): BENCH_COUNT_CALLS untimed calls of
+                  the function named BENCH_COUNT_ONLY, nothing for the others; prints how many
+                  were refused */
+    long n = atol(getenv("BENCH_COUNT_CALLS") ? getenv("BENCH_COUNT_CALLS") : "0");
+    if (strcmp(only, name) != 0) return;
+    int first = 0;
+    for (k = 0; k < n; ++k) {
+      int status = run(ctx, k % records);
+      if (status < 0 && !bad++) first = status;
+    }
+    printf("{\"name\": \"%s\", \"count_calls\": %ld, \"refused\": %ld, \"first_refusal\": %d}\n",
+           name, n, bad, first);
+    return;
+  }
+  start = bench_now_ns();
   for (k = 0; k < BENCH_WARMUP_CALLS || bench_now_ns() - start < BENCH_WARMUP_NS; ++k)
     run(ctx, k % records);
   samples = (long long*)__libc_malloc(sizeof(long long) * (size_t)(calls * reps));
