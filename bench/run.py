@@ -306,8 +306,7 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
             entry["ratio"] = pstats["median_ns"] / max(entry["c"]["median_ns"], 1e-9)
             entry["pinocchio_counts"] = count_per_call(
                 result["pinocchio"]["command"], name, count_calls, out / "pinocchio")
-            entry["count_ratio"] = {k: entry["pinocchio_counts"][k] / max(entry["counts"][k], 1e-9)
-                                    for k in COUNT_KEYS}
+            entry["count_ratio"] = count_ratio(entry["pinocchio_counts"], entry["counts"])
     result["ticks"] = {tick: tick_counts(result["functions"], tick) for tick in TICK_STAGES
                        if tick in functions}
     result["python"] = {name: python_overhead(module[name], pools[name][:64],
@@ -358,6 +357,11 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
             "command": [*command, "1", "1", str(out / "pinocchio")]}
 
 
+def count_ratio(a: dict[str, float], b: dict[str, float]) -> dict[str, float | None]:
+    """a / b per count (None where b counted fewer than one event per call: no ratio)."""
+    return {k: a[k] / b[k] if b[k] >= 1 else None for k in COUNT_KEYS}
+
+
 def tick_counts(functions: dict[str, Any], tick: str) -> dict[str, Any]:
     """A fused tick's cachegrind counts and .text against its separate stages' together (each
     stage counted in its own loop), and against Pinocchio's decoupled_control where measured
@@ -371,8 +375,7 @@ def tick_counts(functions: dict[str, Any], tick: str) -> dict[str, Any]:
     pin_dec = functions.get("decoupled_control", {}).get("pinocchio_counts")
     if tick == "tick_000" and pin_dec is not None:
         entry["pinocchio_decoupled_control"] = pin_dec
-        entry["pinocchio_decoupled_control_over_fused"] = {
-            k: pin_dec[k] / max(entry["fused"][k], 1e-9) for k in COUNT_KEYS}
+        entry["pinocchio_decoupled_control_over_fused"] = count_ratio(pin_dec, entry["fused"])
     return entry
 
 
@@ -454,8 +457,9 @@ def scaling(dofs: tuple[int, ...]) -> dict[str, Any]:
             t0 = time.perf_counter()
             derived = build_dynamics(robot)
             fn = derived.fn
-            ctx = CodegenContext(f"chain{n}", f"chain{n}",
-                                 {"robot": robot_entry(robot, f"chain{n}")})
+            ctx = CodegenContext(f"chain{n}", f"chain{n}",  # a task entry: finalize verifies
+                                 {"task": {"name": f"chain{n}"},  # the folder as a task's
+                                  "robot": robot_entry(robot, f"chain{n}")})
             ctx.add(fn, derived.ports, "hybridgen.derive.robot")
             ctx.finalize(Path(tmp) / f"chain{n}")
             rows.append({"dof": n, "sx_operations": sx_operation_count(fn),
@@ -547,7 +551,8 @@ def count_table(results: list[dict[str, Any]]) -> str:
                 continue
             c, p = e["counts"], e.get("pinocchio_counts")
             pin_cols = (f"{p['instructions']:9.0f} {p['I1_misses']:7.1f} {p['D1_misses']:7.1f} "
-                        + "/".join(f"{e['count_ratio'][k]:.2f}" for k in COUNT_KEYS).rjust(17)
+                        + "/".join("-" if e["count_ratio"][k] is None else
+                                   f"{e['count_ratio'][k]:.2f}" for k in COUNT_KEYS).rjust(17)
                         if p else f"{'':9s} {'':7s} {'':7s} {'':17s}")
             lines.append(f"{res['task']:16s} {name:20s} {c['instructions']:8.0f} "
                          f"{c['I1_misses']:8.1f} {c['D1_misses']:8.1f} {pin_cols} "

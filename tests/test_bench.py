@@ -32,7 +32,7 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         c = entry["c"]
         assert c["calls"] == per_rep * reps == 2000 * 2, name
         assert c["allocations"] == 0, name
-        assert c["status_not_ok"] == 0 and entry["failed_draws"] == 0, name
+        assert c["status_not_ok"] == 0, name  # the pool holds valid draws only
         assert len(c["rep_median_ns"]) == len(c["rep_p99_ns"]) == reps, name
         # A timed call costs more than the clock read it is bracketed by, or it measured nothing.
         assert overhead < c["median_ns"] <= c["p99_ns"], name
@@ -55,6 +55,26 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         assert single["call_ns"] == pytest.approx(single["c_ns"] + single["overhead_ns"])
         assert single["c_ns"] == task["functions"][key]["c"]["median_ns"]
         assert single["overhead_ns"] > 0
+    # Cachegrind counts per call: every tick stage, the fused tick and dynamics, on both sides.
+    counted = {"dynamics", "contact", "force_loop", "decoupled_control", "tick_000"}
+    for name in counted:
+        counts = task["functions"][name]["counts"]
+        assert counts["refused_fraction"] == 0, name
+        # straight-line kernels of thousands of operations: > 1000 instructions a call
+        assert counts["instructions"] > 1000 and counts["D1_misses"] >= 0, name
+        assert counts["I1_misses"] >= 0 and task["functions"][name]["text_bytes"]["kernel"] > 0
+    for name in ("dynamics", "decoupled_control"):
+        entry = task["functions"][name]
+        assert entry["pinocchio_counts"]["instructions"] > 1000, name
+        assert entry["count_ratio"]["instructions"] == pytest.approx(
+            entry["pinocchio_counts"]["instructions"] / entry["counts"]["instructions"])
+    tick = task["ticks"]["tick_000"]
+    assert tick["separate"]["instructions"] == pytest.approx(sum(
+        task["functions"][f]["counts"]["instructions"] for f in tick["stages"]))
+    # one evaluation of the robot model instead of three: fewer instructions than the stages
+    assert tick["fused"]["instructions"] < tick["separate"]["instructions"]
+    machine = report["machine"]
+    assert machine["cpu"] and machine["simulated_caches"]["I1"] == [32768, 8, 64]
     batch = report["python"]["batch"]
     assert batch["task"] == "panda_rod" and batch["count"] == 10_000
     assert np.isfinite(batch["evals_per_s"]) and batch["evals_per_s"] > 0
