@@ -231,7 +231,9 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     **dict.fromkeys(("special_basis", "unknown_env_contact", "unknown_env_control"),
                     _complement("S1", "T2")),
     "force_loop": _stable_force_gains,
+    "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
     "cole_control": _pushing,
+    "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
 }
 """Function kind -> the change that makes an input set satisfy its ``condition`` outputs (a
 precondition the kernel evaluates, which independent random inputs break)."""
