@@ -190,7 +190,8 @@ def test_payload_inertia_off_centre_against_pinocchio():
 def test_payload_needs_a_payload_table(tmp_path):
     text = (ROOT / "tasks" / "panda_plane.toml").read_text()
     path = tmp_path / "t.toml"
-    path.write_text(text.replace('"force_loop"]', '"force_loop", "payload"]'))
+    assert 'functions = ["dynamics"' in text
+    path.write_text(text.replace('functions = ["dynamics"', 'functions = ["dynamics", "payload"'))
     with pytest.raises(TaskError, match=r"'payload' needs a \[robot.payload\] table"):
         check_task(load_task(path))
 
