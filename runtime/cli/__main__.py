@@ -26,6 +26,11 @@ closes the loop of the task's control functions (generated in ``DIR/<task name>/
 ``generated``) on the Pinocchio plant; writes ``<task>_<function>.png`` and ``.json`` (measured
 against predicted error decay, identity residuals) to DIR (default ``simulate``); exit 2 if the
 task has no control function or lacks what its scheme needs.
+
+    python -m hybridgen view TASK.toml [--q Q ...] [--out FILE.html] [--geometry collision]
+
+writes the task's robot at q with its operational frame, contact vertices and normals, surface
+and environment as one HTML page that works offline (``hybridgen.view``, docs/view.md).
 """
 
 from __future__ import annotations
@@ -564,6 +569,9 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--dt", type=float, default=1e-3, help="sample time [s] (default 0.001)")
     sim.add_argument("--generated", default="generated",
                      help="parent folder of the generated code (default: generated)")
+    from hybridgen import view
+
+    view.add_parser(sub)
     args = parser.parse_args(argv)
     # A warning (a <mimic> ignored on a fixed joint, ...) is one line, not a source excerpt.
     previous = warnings.formatwarning
@@ -577,6 +585,8 @@ def main(argv: list[str] | None = None) -> int:
             return _demo(args)
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "view":
+            return view.main(args)
         return 2  # pragma: no cover - argparse rejects unknown commands
     finally:
         warnings.formatwarning = previous
