@@ -161,9 +161,9 @@ def robot_geometry(task: Any, geometry: str = "visual") -> tuple[pin.GeometryMod
                 full, str(urdf), pin.GeometryType.names[geometry.upper()],
                 package_dirs=package_dirs)
     except (RuntimeError, ValueError, OSError):
-        return skeleton(model), f"capsules along the links (its {geometry} meshes do not load)"
+        return skeleton(model), f"capsules along the links: its {geometry} meshes do not load"
     if full_geometry.ngeoms == 0:
-        return skeleton(model), f"capsules along the links (the URDF has no <{geometry}>)"
+        return skeleton(model), f"capsules along the links: the URDF has no <{geometry}>"
     result = pin.GeometryModel()
     for obj in full_geometry.geometryObjects:
         # Geometry placements are relative to the parent joint; the frame of the body they
