@@ -23,7 +23,7 @@ from hybridgen import view  # noqa: E402  (needs meshcat)
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-WIDTH, HEIGHT = 800, 600
+WIDTH, HEIGHT = 640, 480
 # Each task at a configuration that puts its contact geometry in view; robots with meshes
 # drawn with their collision meshes (1.2 MB pages; the visual ones are 19-29 MB).
 CASES = {
@@ -41,7 +41,7 @@ def screenshots(pages: list[Path], profile: Path) -> list[list[str]]:
         [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
          "--enable-unsafe-swiftshader", "--host-resolver-rules=MAP * ~NOTFOUND",
          f"--user-data-dir={profile / page.stem}", f"--window-size={WIDTH},{HEIGHT}",
-         "--virtual-time-budget=2000", "--enable-logging=stderr", "--v=0",
+         "--virtual-time-budget=1000", "--enable-logging=stderr", "--v=0",
          f"--screenshot={page.with_suffix('.png')}", page.as_uri()],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for page in pages]
     logs = []
@@ -106,7 +106,8 @@ def shots(tmp_path_factory) -> dict[str, tuple[list[str], dict[str, int]]]:
 def test_screenshot_shows_robot_and_markers(shots, name):
     console, counts = shots[name]
     assert console == [], console
-    # Measured (800 x 570 px): scene 18k-26k, orange 121-1569, red 71-108 px.
+    # Measured (640 x 450 px): scene 12.6k-17.3k, orange 87-1011, red 44-71 px (the empty
+    # scene: 863, 0, 1).
     assert counts["scene"] > 0.02 * WIDTH * HEIGHT, counts
     assert counts["orange"] > 40, counts
     assert counts["red"] > 15, counts

@@ -41,7 +41,7 @@ if TYPE_CHECKING:  # imported where used: `hybridgen --help` loads no Pinocchio
     import pinocchio as pin
 
 COLORS = {"x": 0xE53935, "y": 0x43A047, "z": 0x1E88E5, "contact": 0xFB8C00, "couple": 0x8E24AA,
-          "tangent": 0x00897B, "surface": 0x26C6DA, "environment": 0xFFCA28, "robot": 0x90A4AE}
+          "tangent": 0x00897B, "surface": 0x26C6DA, "environment": 0xFFCA28}
 
 
 class ViewError(ValueError):
@@ -216,7 +216,7 @@ def skeleton(model: pin.Model) -> pin.GeometryModel:
         geometry.addGeometryObject(pin.GeometryObject(
             f"link_{k}_{name}", joint, pin.SE3(R, 0.5 * p), coal.Capsule(radius, 0.5 * length)))
     for obj in geometry.geometryObjects:
-        obj.meshColor = np.array([0.56, 0.64, 0.68, 1.0])
+        obj.meshColor = np.array([0.56, 0.64, 0.68, 1.0])  # blue-grey
     return geometry
 
 
