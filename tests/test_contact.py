@@ -7,6 +7,9 @@ import itertools
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.linalg import null_space as scipy_null_space
+from scipy.linalg import orth, subspace_angles
+from scipy.optimize import least_squares
 
 from hybridgen.derive.contact import (
     ContactError,
@@ -187,3 +190,96 @@ def test_raibert_craig_check_accepts_what_a_frame_can_describe():
         plane = frame.toDualActionMatrix() @ np.eye(6)[:, [2, 3, 4]]  # frame -> world
         assert raibert_craig_spans(plane) != []
     assert null_space(np.eye(6)[:, [2, 3, 4]]).shape == (6, 3)
+
+
+# --- Raibert-Craig: Fig. 2, and a search over every frame for Figs. 1 and 2 --------------------
+
+# Fig. 2 as the task ur5_cone_groove gives it at the identity pose: the cone's axis is the tool's
+# z axis through the origin, the groove runs along [1, 0, 0.3] (73 degrees to the axis); T is the
+# turn about the axis and the slide along the groove, N the four vertex forces of the task file.
+GROOVE = np.array([1.0, 0.0, 0.3]) / np.linalg.norm([1.0, 0.0, 0.3])
+FIG2_T = np.column_stack([rotation_twist([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+                          np.concatenate([GROOVE, np.zeros(3)])])
+FIG2_N = np.column_stack([unit_force(p, n) for p in ([0.0, 0.0, 0.0], [0.0, 0.0, 0.1])
+                          for n in ([0.0, 1.0, 0.0], [-0.3, 0.0, 1.0])])
+
+
+def _axis_cosines(S: np.ndarray, kind: str) -> np.ndarray:
+    """Cosines of the principal angles between the rotational parts of range(S) (omega of a
+    motion, f of a force) and its pure translations (pure couples). A frame change X_m = [[R,
+    0], [p^R, R]] (X_f dually) turns both by R, so the cosines are frame invariants; for a 0/1
+    selection both are coordinate subspaces of R^3 and every cosine is 0 or 1."""
+    turn, free = (S[3:], S[:3]) if kind == "motion" else (S[:3], S[3:])
+    axes, pure = orth(turn), orth(free @ scipy_null_space(turn))
+    if axes.shape[1] == 0 or pure.shape[1] == 0:
+        return np.zeros(0)
+    return np.linalg.svd(axes.T @ pure, compute_uv=False)
+
+
+def _placed(x: np.ndarray, kind: str) -> np.ndarray:
+    """The 6 x 6 coordinate change of a constraint frame at SE3(exp(x[:3]), x[3:]): the frame's
+    unit twists (kind "motion") or unit wrenches ("force") in the task's coordinates."""
+    frame = pin.SE3(pin.exp3(x[:3]), x[3:])
+    return frame.toActionMatrix() if kind == "motion" else frame.toDualActionMatrix()
+
+
+def closest_raibert_craig_frame(S: np.ndarray, kind: str, starts: int, seed: int
+                                ) -> tuple[float, tuple[int, ...]]:
+    """min over the selections of k = rank S of a frame's six unit vectors and over the frame's
+    pose (Levenberg-Marquardt from ``starts`` random poses each) of sin(largest principal angle)
+    between range(S) and the selection's span: 0 iff some constraint frame describes S (the
+    search stops at the first frame within 1e-12)."""
+    rng = np.random.default_rng(seed)
+    Q = orth(S)
+    best: tuple[float, tuple[int, ...]] = (np.inf, ())
+    for sel in itertools.combinations(range(6), S.shape[1]):
+        E = np.eye(6)[:, sel]
+
+        def residual(x: np.ndarray, E: np.ndarray = E) -> np.ndarray:
+            P = np.linalg.qr(_placed(x, kind) @ E)[0]
+            return (P - Q @ (Q.T @ P)).ravel()
+
+        for _ in range(starts):
+            x0 = np.concatenate([np.pi * rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)])
+            x = least_squares(residual, x0, method="lm", max_nfev=300).x
+            gap = float(np.sin(subspace_angles(_placed(x, kind) @ E, S).max()))
+            best = min(best, (gap, sel))
+            if gap < 1e-12:
+                return best
+    return best
+
+
+def test_fig2_cone_in_a_groove_is_outside_raibert_craig():
+    """000 Fig. 2: T = [t1 t2] has the same Klein-form invariants as a frame's {v_x, omega_x}
+    (one pure translation, indefinite), so the check above cannot reject it; but its rotation
+    axis and its translation make 73 degrees, an angle no frame's selection has (cosines 0 or 1,
+    ``_axis_cosines``). The task's four vertex forces span the reciprocal complement of T, with
+    the same angle between their forces and their couple."""
+    assert np.abs(FIG2_N.T @ FIG2_T).max() < 1e-15
+    assert np.sin(subspace_angles(reciprocal_complement(FIG2_N), FIG2_T).max()) < 1e-12
+    assert raibert_craig_spans(np.vstack([FIG2_T[3:], FIG2_T[:3]])) != []  # invariants blind
+    for S, kind in ((FIG2_T, "motion"), (FIG2_N, "force")):
+        cos = _axis_cosines(S, kind)
+        assert np.isclose(cos.min(), GROOVE[2]), kind  # cos 73 deg = 0.287
+        for k in range(1, 6):
+            for sel in itertools.combinations(range(6), k):
+                c = _axis_cosines(np.eye(6)[:, sel], kind)
+                assert np.all(np.minimum(np.abs(c), np.abs(c - 1)) < 1e-12), sel
+
+
+@pytest.mark.parametrize(("name", "kind", "floor"), [("fig1 N", "force", 0.3),
+                                                      ("fig2 T", "motion", 0.1)])
+def test_no_constraint_frame_comes_near_figs_1_and_2(name, kind, floor):
+    """A search over every selection and every frame pose (3 starts each) stays at least
+    ``floor`` away (sin of the largest principal angle; measured 0.316 for Fig. 1, 0.145 for
+    Fig. 2; Fig. 2's N is the complementary selection of its T, same gap) from the paper's two
+    contacts, while from the same starts it finds a selection hidden in a random frame to
+    1e-10: the search has the power to find a frame where there is one."""
+    S = {"fig1 N": np.column_stack([unit_force(v["position"], v["normal"])
+                                    for v in FIG1["vertices"]]), "fig2 T": FIG2_T}[name]
+    gap, _ = closest_raibert_craig_frame(S, kind, 3, seed=1)
+    assert gap > floor, gap
+    rng = np.random.default_rng(2)
+    hidden = _placed(np.concatenate([rng.uniform(-2, 2, 3), rng.uniform(-1, 1, 3)]), kind)
+    found, _ = closest_raibert_craig_frame(hidden @ np.eye(6)[:, [2, 3]], kind, 3, seed=1)
+    assert found < 1e-10, found

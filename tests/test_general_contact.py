@@ -6,6 +6,7 @@ reciprocity monitor of Figs. 6-7)."""
 from __future__ import annotations
 
 import dataclasses
+import json
 from pathlib import Path
 
 import numpy as np
@@ -304,6 +305,53 @@ def test_contact_dynamics_match_the_kkt_plant(environment, tasks, modules):
     for key, err in worst.items():
         record_error("panda_rod", f"{key} vs plant ({label})", err, 40)
         assert err < 1e-9, key
+
+
+def test_lambda_rel_and_f_prime_against_numpy(tasks, modules):
+    """(17)'s Lambda_rel = (Lambda_0^-1 + Phi_e)^-1 and f' = f - mu_0 - p_0 - Lambda_0 (T_dot_beta
+    + b_e) on the generated C, against numpy inverses of Pinocchio's Lambda_0 = (J M^-1 J^T)^-1
+    and mu_0 + p_0 = Lambda_0 (J M^-1 h - Jdot qdot): Panda with the rod (7 DoF, redundant), Phi_e
+    random SPSD of every rank 0..6 (rank 0: Lambda_rel = Lambda_0)."""
+    task, module = tasks["panda_rod"], modules["panda_rod"]
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(17)
+    worst = {"Lambda_rel": 0.0, "f'": 0.0}
+    for rank_e in range(7):
+        for _ in range(6):
+            q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
+            N, T = random_contact(rng, 2)
+            Phi_e, b_e = 0.5 * random_spsd(rng, rank_e), rng.standard_normal(6)
+            f, Tdb = 20 * rng.standard_normal(6), rng.standard_normal(6)
+            cd = module["contact_dynamics"](q=q, q_dot=v, f=f, N=N, T=T, T_dot_beta=Tdb,
+                                            Phi_e=Phi_e, b_e=b_e)
+            pin.computeAllTerms(model, data, q, v)
+            J = pin.getFrameJacobian(model, data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            L0 = np.linalg.inv(J @ np.linalg.solve(data.M, J.T))
+            pin.forwardKinematics(model, data, q, v, np.zeros(7))
+            a0 = pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
+                                                   pin.LOCAL_WORLD_ALIGNED).vector
+            mu_p = L0 @ (J @ np.linalg.solve(data.M, data.nle) - a0)
+            worst["Lambda_rel"] = max(worst["Lambda_rel"], rel_err(
+                cd["Lambda_rel"], np.linalg.inv(np.linalg.inv(L0) + Phi_e)))
+            worst["f'"] = max(worst["f'"], rel_err(cd["f_prime"], f - mu_p - L0 @ (Tdb + b_e)))
+            if rank_e == 0:
+                assert rel_err(cd["Lambda_rel"], cd["Lambda_0"]) < 1e-12
+    for key, err in worst.items():
+        record_error("panda_rod", f"{key} vs numpy", err, 42)
+        assert err < 1e-10, (key, err)
+
+
+def test_force_loop_manifest_names_the_relative_velocity():
+    """docs/errata.md (Figs. 6-7): the monitor's powers are theta^T f'_meas and theta^T Omega_f
+    f'_meas with theta the relative velocity input, not the end-effector velocity."""
+    for name in ("panda_rod", "panda_rod_franka", "panda_plane"):
+        manifest = json.loads((ROOT / "generated" / name / "manifest.json").read_text())
+        loop = manifest["functions"]["force_loop"]
+        symbols = {p["name"]: p["symbol"] for p in loop["inputs"] + loop["outputs"]}
+        assert symbols["theta"] == "θ", name
+        assert symbols["power"] == "θᵀ f'_meas", name
+        assert symbols["power_projected"] == "θᵀ Ω_f f'_meas", name
 
 
 @pytest.mark.parametrize("r", [1, 2, 3, 4, 5])

@@ -498,10 +498,10 @@ def force_loop_outputs(sig: Signature, fl: ForceLoopTerms) -> None:
     """Declare z_next, power and power_projected on ``sig``."""
     sig.output("z_next", fl.z_next, Port("N s", "z⁺", "z⁺ = z + Δt e, Fig. 5, 000", "integrator "
                                          "state after this tick", frame=_ON_N))
-    sig.output("power", fl.power, Port("W", "ϑᵀ f'_meas", "Fig. 6, 000",
+    sig.output("power", fl.power, Port("W", "θᵀ f'_meas", "Fig. 6, 000",
                                        "power of the measured wrench"))
     sig.output("power_projected", fl.power_projected,
-               Port("W", "ϑᵀ Ω_f f'_meas", "Figs. 6-7, 000", "power of the projected wrench: "
+               Port("W", "θᵀ Ω_f f'_meas", "Figs. 6-7, 000", "power of the projected wrench: "
                     "zero while the contacts hold"))
 
 

@@ -455,9 +455,9 @@ size_t panda_plane_decoupled_control_sizeof(int which);
  *   z_next[3] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of N; symbol z^+; z^+ = z + Deltat e, Fig. 5, 000
  *   power[1] power of the measured wrench
- *       unit W; symbol vartheta^T f'_meas; Fig. 6, 000
+ *       unit W; symbol theta^T f'_meas; Fig. 6, 000
  *   power_projected[1] power of the projected wrench: zero while the contacts hold
- *       unit W; symbol vartheta^T Omega_f f'_meas; Figs. 6-7, 000
+ *       unit W; symbol theta^T Omega_f f'_meas; Figs. 6-7, 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
@@ -588,9 +588,9 @@ size_t panda_plane_force_loop_sizeof(int which);
  *   z_next[3] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of N; symbol z^+; z^+ = z + Deltat e, Fig. 5, 000
  *   power[1] power of the measured wrench
- *       unit W; symbol vartheta^T f'_meas; Fig. 6, 000
+ *       unit W; symbol theta^T f'_meas; Fig. 6, 000
  *   power_projected[1] power of the projected wrench: zero while the contacts hold
- *       unit W; symbol vartheta^T Omega_f f'_meas; Figs. 6-7, 000
+ *       unit W; symbol theta^T Omega_f f'_meas; Figs. 6-7, 000
  *   N[6x3, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
  *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   theta[6] relative velocity J q_dot - v_e = T beta
