@@ -81,9 +81,12 @@ def test_special_basis_properties(d, rank_modules):
 
 @pytest.mark.parametrize("d", RANKS)
 def test_contact_force_12_matches_the_full_solve(d, rank_modules):
+    """(9)-(12) of the generated C against a numpy solve of (1)-(4) (Phi^e of rank 0..6), with
+    (11) a2^e = T2^T a^e, and (8) on both models: the contact force, written f^c = T1 f1^c +
+    T2 f2^c, has f1^c = S1^T f^c = 0."""
     _, module = rank_modules[d]
     rng = np.random.default_rng(800 + d)
-    worst = 0.0
+    worst = worst_8 = 0.0
     for rank_e in range(7):
         for _ in range(8):
             T2, S1 = random_contact(rng, d)
@@ -91,10 +94,18 @@ def test_contact_force_12_matches_the_full_solve(d, rank_modules):
             b_r, f_r, b_e, b_c = (rng.standard_normal(6) for _ in range(4))
             out = module["unknown_env_contact"](S1=S1, T2=T2, Phi_r=Phi_r, b_r=b_r, f_r=f_r,
                                                 Phi_e=Phi_e, b_e=b_e, b_c=b_c)
-            a_r, f_c, _ = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
-            worst = max(worst, rel_err(out["a_r"], a_r), rel_err(out["f_c"], f_c))
-    record_error(f"ur5 d={d}", "(9), (10), (12) vs full solve", worst, 56)
-    assert worst < 1e-9
+            a_r, f_c, a_e = solve_contact(Phi_r, b_r, f_r, Phi_e, b_e, b_c, S1)
+            worst = max(worst, rel_err(out["a_r"], a_r), rel_err(out["f_c"], f_c),
+                        rel_err(out["a2_e"], T2.T @ a_e))
+            T1, S2 = _basis(module, S1, T2, Phi_r)
+            # (8) on the model: the solved contact force has no T1 coordinate, f1^c = S1^T f^c
+            f1_model, f1_reference = S1.T @ out["f_c"], S1.T @ f_c
+            worst_8 = max(worst_8, float(np.linalg.norm(f1_model)) / np.linalg.norm(f_c),
+                          float(np.linalg.norm(f1_reference)) / np.linalg.norm(f_c))
+            assert rel_err(T1 @ f1_reference + T2 @ (S2.T @ f_c), f_c) < 1e-10
+    record_error(f"ur5 d={d}", "(9)-(12) vs full solve", worst, 56)
+    record_error(f"ur5 d={d}", "(8) f1_c / |f_c|", worst_8, 56)
+    assert worst < 1e-9 and worst_8 < 1e-10
 
 
 @pytest.mark.parametrize("d", RANKS)
@@ -179,18 +190,20 @@ def push_task():
     return load_task(ROOT / "tasks" / "panda_push.toml"), load(ROOT / "generated" / "panda_push")
 
 
-def _push_state(task, rng):
-    """q near the Panda's ready pose, q_dot, and from Pinocchio: T2 = N (the tip's unit normal
-    force, LWA at the tip, which is the frame origin: [n; 0]), S1 = its numpy null space,
-    Phi^r = J M^-1 J^T and b^r = the frame's acceleration at tau = 0."""
+def _tip_normal(task, q):
+    """T2 = N at q: the tip's unit normal force, LWA at the tip (the frame origin): [n; 0]."""
+    robot = task.robot
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    R = data.oMf[robot.frame_id].rotation
+    return pin.SE3(np.eye(3), R @ task.contact.positions[0]).act(
+        pin.Force(task.contact.normals[0], np.zeros(3))).vector
+
+
+def _robot_body(task, q, v):
+    """From Pinocchio: Phi^r = J M^-1 J^T and b^r = the frame's acceleration at tau = 0."""
     robot = task.robot
     model, data = robot.model, robot.model.createData()
-    q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
-    pin.framesForwardKinematics(model, data, q)
-    n = task.contact.normals[0]
-    R = data.oMf[robot.frame_id].rotation
-    T2 = pin.SE3(np.eye(3), R @ task.contact.positions[0]).act(
-        pin.Force(n, np.zeros(3))).vector
     J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
     pin.computeAllTerms(model, data, q, v)
     M = np.triu(data.M) + np.triu(data.M, 1).T
@@ -198,7 +211,15 @@ def _push_state(task, rng):
     pin.forwardKinematics(model, data, q, v, np.zeros(7))
     b_r += pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
                                              pin.LOCAL_WORLD_ALIGNED).vector
-    return null_space(T2[:, None]), T2, J @ np.linalg.solve(M, J.T), b_r
+    return J @ np.linalg.solve(M, J.T), b_r
+
+
+def _push_state(task, rng):
+    """q near the Panda's ready pose, q_dot, and from Pinocchio: T2 = N (``_tip_normal``),
+    S1 = its numpy null space, Phi^r and b^r (``_robot_body``)."""
+    q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
+    T2 = _tip_normal(task, q)
+    return (null_space(T2[:, None]), T2, *_robot_body(task, q, v))
 
 
 def test_push_special_basis_at_the_tip(push_task):
@@ -246,6 +267,50 @@ def test_push_contact_force_12_matches_the_full_solve(push_task):
                     rel_err(out["f2_c"], [S2 @ f_c]))
     record_error("panda_push", "(9), (10), (12) vs full solve", worst, 30)
     assert worst < 1e-10
+
+
+def test_push_8_and_11_hold_on_the_pinocchio_plant(push_task):
+    """panda_push on ``ContactPlant`` (the tip on each plate, Pinocchio's KKT solve, never the
+    derived model), tau = J^T f^r for a random f^r: (8) the plant's contact force has no
+    component along the freedoms S1 = J null(J_n) of the plant's own vertex Jacobian J_n;
+    (11) the plate's acceleration T2^T a^e = Phi22^e S2^T f^c + T2^T b^e; and the generated
+    a2_e (11) and f_c (12) equal the plant's, with b2^c = T2^T (a^r - a^e) taken from a
+    second solve at f^r = 0 (b^c depends on the state only)."""
+    task, module = push_task
+    robot = task.robot
+    model, data = robot.model, robot.model.createData()
+    rng = np.random.default_rng(1300)
+    worst = {"(8) plant": 0.0, "(11) plant": 0.0, "a2_e vs plant": 0.0, "f_c vs plant": 0.0}
+    for k in range(20):
+        plate = list(PLATES.values())[k % 2]
+        q, v = PANDA_READY + 0.3 * rng.standard_normal(7), rng.standard_normal(7)
+        state = State(q, v, 1e-3 * rng.standard_normal(1), rng.standard_normal(1))
+        plant = ContactPlant(robot.model, robot.frame, vertices_of(task), state, plate)
+        J = pin.computeFrameJacobian(model, data, q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+        f_r = 20.0 * rng.standard_normal(6)
+        dyn = plant.solve(0.0, state, J.T @ f_r, stabilize=False)
+        free = plant.solve(0.0, state, np.zeros(7), stabilize=False)
+        Jn = plant.normals[0] @ pin.computeFrameJacobian(
+            plant.model, plant.data, q, plant.vertex_ids[0], pin.LOCAL_WORLD_ALIGNED)[:3]
+        S1_plant = J @ null_space(Jn[:, None])  # the tip's admissible twists, 6 x 5
+        worst["(8) plant"] = max(worst["(8) plant"], float(np.linalg.norm(
+            S1_plant.T @ dyn.f_c)) / (np.linalg.norm(S1_plant) * np.linalg.norm(dyn.f_c)))
+        S1, T2 = null_space(_tip_normal(task, q)[:, None]), _tip_normal(task, q)
+        Phi_r, b_r = _robot_body(task, q, v)
+        S2 = Phi_r @ T2 / (T2 @ Phi_r @ T2)
+        a_e = plate.a_e(dyn.s_ddot)
+        Phi_e, b_e = plate.Phi_e(), plate.b_e(0.0, state.y, state.y_dot)
+        f2_c = S2 @ dyn.f_c
+        worst["(11) plant"] = max(worst["(11) plant"], rel_err(
+            T2 @ a_e, (T2 @ Phi_e @ T2) * f2_c + T2 @ b_e))
+        b2_c = T2 @ (free.frame_acceleration - plate.a_e(free.s_ddot))
+        out = module["unknown_env_contact"](S1=S1, T2=T2, Phi_r=Phi_r, b_r=b_r, f_r=f_r,
+                                            Phi_e=Phi_e, b_e=b_e, b_c=S2 * b2_c)
+        worst["a2_e vs plant"] = max(worst["a2_e vs plant"], rel_err(out["a2_e"], [T2 @ a_e]))
+        worst["f_c vs plant"] = max(worst["f_c vs plant"], rel_err(out["f_c"], dyn.f_c))
+    for key, err in worst.items():
+        record_error("panda_push", key, err, 20)
+        assert err < 1e-9, (key, err)
 
 
 # --- closed loop: the Panda pushes on a plate it does not model -------------------------------

@@ -148,6 +148,10 @@ def build_unknown_env_contact(task: Task) -> Derived:
     sig.output("f2_c", f2_c, Port(_ON_T2_F, "f_2^c", "(12), 004",
                                   "contact force coordinates, S2^T f^c",
                                   frame="coordinates on the columns of T2 (f = T1 f1 + T2 f2)"))
+    sig.output("a2_e", cs.mtimes(Phi22_e, f2_c) + cs.mtimes(T2.T, b_e),
+               Port(_ON_T2_A, "a_2^e", "(11), 004", "environment acceleration along the "
+                    "constraints, T2^T a^e = Phi22_e f2_c + T2^T b_e",
+                    frame="coordinates on the columns of S2 (a = S1 a1 + S2 a2)"))
     sig.output("a_r", cs.mtimes(S1, a1_r) + cs.mtimes(S2, a2_r),
                Port(_A, "a^r", "(1), 004", "robot body acceleration, S1 a1 + S2 a2", frame=LWA))
     sig.output("f_c", cs.mtimes(T2, f2_c), Port(_F, "f^c", "(12), 004", "contact force, "

@@ -405,7 +405,7 @@ int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_e
 /* sizeof of panda_push_unknown_env_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_push_unknown_env_control_sizeof(int which);
 
-/* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r, f_c, pivot_ratio, orthogonality) ====
+/* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a2_e, a_r, f_c, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 408 bytes.
  *
  * Inputs:
@@ -434,6 +434,8 @@ size_t panda_push_unknown_env_control_sizeof(int which);
  *       unit per column of T2: m/s^2 for a force, rad/s^2 for a couple direction; frame: coordinates on the columns of S2 (a = S1 a1 + S2 a2); symbol a_2^r; (10), 004
  *   f2_c[1] contact force coordinates, S2^T f^c
  *       unit per column of T2: N for a force, N m for a couple direction; frame: coordinates on the columns of T2 (f = T1 f1 + T2 f2); symbol f_2^c; (12), 004
+ *   a2_e[1] environment acceleration along the constraints, T2^T a^e = Phi22_e f2_c + T2^T b_e
+ *       unit per column of T2: m/s^2 for a force, rad/s^2 for a couple direction; frame: coordinates on the columns of S2 (a = S1 a1 + S2 a2); symbol a_2^e; (11), 004
  *   a_r[6] robot body acceleration, S1 a1 + S2 a2
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol a^r; (1), 004
  *   f_c[6] contact force, T2 f2_c
@@ -462,6 +464,7 @@ size_t panda_push_unknown_env_control_sizeof(int which);
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A1_R_LEN 5
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A2_R_LEN 1
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F2_C_LEN 1
+#define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A2_E_LEN 1
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A_R_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN 6
 #define PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN 1
@@ -480,6 +483,7 @@ typedef struct {
   casadi_real a1_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A1_R_LEN];
   casadi_real a2_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A2_R_LEN];
   casadi_real f2_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F2_C_LEN];
+  casadi_real a2_e[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A2_E_LEN];
   casadi_real a_r[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_A_R_LEN];
   casadi_real f_c[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_F_C_LEN];
   casadi_real pivot_ratio[PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_LEN];
@@ -488,7 +492,7 @@ typedef struct {
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_push_unknown_env_contact_in flushed;  /* the inputs with |x| < PANDA_PUSH_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[8];
-  casadi_real* res[7];
+  casadi_real* res[8];
   casadi_int iw[1];
   casadi_real w[157];
 } panda_push_unknown_env_contact_workspace;

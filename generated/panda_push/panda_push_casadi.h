@@ -116,7 +116,7 @@ const casadi_int* panda_push_unknown_env_contact_sparsity_out(casadi_int i);
 int panda_push_unknown_env_contact_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_push_unknown_env_contact_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_push_unknown_env_contact_SZ_ARG 8
-#define panda_push_unknown_env_contact_SZ_RES 7
+#define panda_push_unknown_env_contact_SZ_RES 8
 #define panda_push_unknown_env_contact_SZ_IW 0
 #define panda_push_unknown_env_contact_SZ_W 0
 int panda_push_special_basis(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
