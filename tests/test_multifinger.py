@@ -14,6 +14,7 @@ from test_constraint_surface import pinocchio_dynamics
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.grasp import GraspError, parse_grasp
 from hybridgen.derive.models import example_robot_urdf
+from hybridgen.derive.surfaces import parse_surface
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.scenarios.surfaces import (
@@ -29,6 +30,7 @@ from reference import rel_err, zoh_pd_response
 
 ROOT = Path(__file__).resolve().parents[1]
 K_P, K_V, K_F, MU, MARGIN = 100.0, 20.0, 5.0, 0.8, 0.2
+PEN_SCALE = np.array([0.02, 0.02, 0.2, 0.2, 0.2])  # amplitudes of hand_pen's random u
 
 
 @pytest.fixture(scope="module")
@@ -48,16 +50,17 @@ def plant(task):
     return HandPlant(task.robot.model, task.grasp, shape.B(u0)[:3, 0], shape.phi(u0)[:3]), shape
 
 
-def _consistent_states(task, plant, rng, count):
-    """Random object poses on the plane and random object twists tangent to it; the hand placed
-    on the contact points with q' = J^-1 J_oc v_o (velocity-consistent grasp)."""
+def _consistent_states(task, plant, rng, count, scale=PEN_SCALE):
+    """Random object poses on the surface (u within +-scale) and random object twists tangent
+    to it; the hand placed on the contact points with q' = J^-1 J_oc v_o (velocity-consistent
+    grasp)."""
     hand_plant, shape = plant
     tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
     out = []
     for _ in range(count):
-        u = np.array([0.02, 0.02, 0.2, 0.2, 0.2]) * rng.uniform(-1, 1, 5)
-        q, qo = hand_plant.place(shape.phi(u), HAND_REFERENCE_Q)
-        ud = rng.uniform(-0.3, 0.3, 5)
+        u = scale * rng.uniform(-1, 1, len(scale))
+        q, qo = hand_plant.place(np.ravel(shape.phi(u)).astype(float), HAND_REFERENCE_Q)
+        ud = rng.uniform(-0.3, 0.3, len(scale))
         _, J_A, _, _ = tool.kinematics(qo, np.zeros(6))
         vo = np.linalg.lstsq(J_A, shape.J_r(u) @ ud, rcond=None)[0]
         _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, q, np.zeros(9),
@@ -182,6 +185,84 @@ def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
     record_error("hand_pen", "Theorem 4: (48), (51) on plant", worst, 20)
     record_error("hand_pen", "fingertip forces vs commanded", worst_f, 20)
     assert worst < 1e-9 and worst_f < 1e-9
+
+
+# --- Theorem 4 with r = 3 and r = 2 (Sec. 5.1: the contact at a smooth point of the object) -----
+
+# The pen's flat end on the horizontal plane z = -0.40 (the pen upright, as at u = 0 of
+# hand_pen): r = 3 slides and turns about the normal (a frictional point contact in Cole's
+# words), r = 2 only slides (a soft finger contact). B: the push along -z and the couples about
+# the blocked roll (and pitch, yaw) rates; only the push is one-sided.
+FACE_SURFACES = {
+    3: ({"space": "pose", "parameters": ["x", "y", "yaw"], "constants": {"z0": -0.40},
+         "phi": ["x", "y", "z0", "0", "0", "yaw"],
+         "domain": {"x": [-0.05, 0.05], "y": [-0.05, 0.05], "yaw": [-0.5, 0.5]},
+         "normals": [[0, 0, -1, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0]],
+         "unilateral": [True, False, False]},
+        np.array([0.02, 0.02, 0.2]), np.eye(3)[:2]),
+    2: ({"space": "pose", "parameters": ["x", "y"], "constants": {"z0": -0.40},
+         "phi": ["x", "y", "z0", "0", "0", "0"],
+         "domain": {"x": [-0.05, 0.05], "y": [-0.05, 0.05]},
+         "normals": [[0, 0, -1, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0],
+                     [0, 0, 0, 0, 0, 1]],
+         "unilateral": [True, False, False, False]},
+        np.array([0.02, 0.02]), np.eye(3)),
+}
+
+
+@pytest.fixture(scope="module", params=[3, 2], ids=["r=3", "r=2"])
+def face(request, task, tmp_path_factory):
+    """hand_pen with the pen's flat end on the plane (r = 3 or 2): the task, its generated
+    module, the plant (tool on the plane, the object not turning about the blocked axes) and
+    the amplitudes of the random surface coordinates."""
+    r = request.param
+    table, scale, blocked = FACE_SURFACES[r]
+    variant = dataclasses.replace(task, name=f"hand_face_r{r}", surface=parse_surface(table),
+                                  functions=("grasp", "hand_control"))
+    module = load(generate(variant, tmp_path_factory.mktemp("face") / variant.name))
+    shape = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(variant.surface))
+    hand_plant = HandPlant(task.robot.model, task.grasp, [0.0, 0.0, -1.0], [0.0, 0.0, -0.40],
+                           blocked=blocked)
+    return variant, module, (hand_plant, shape), scale
+
+
+def test_theorem_4_with_r_3_and_2_on_the_plant(face):
+    """(45) for the pen's flat end on the plane, on a plant that enforces the face contact
+    (the tip on the plane and A omega = 0 for the blocked axes, multipliers f_s and the couples
+    m_s): u'' = w (48); the plant's generalized contact force P^T [n f_s; A^T m_s] lies in
+    range(B) (J_r^T of it is zero: the frictionless surface of Sec. 2) and its lambda =
+    lambda_d + k_f z+ (51) in all 6 - r components; fingertip forces as commanded."""
+    variant, module, plant, scale = face
+    hand_plant, shape = plant
+    r = len(scale)
+    tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(variant.surface))
+    rng = np.random.default_rng(40 + r)
+    worst = worst_f = worst_range = 0.0
+    for state, u, ud in _consistent_states(variant, plant, rng, 10, scale):
+        u_d, u_dot_d, u_ddot_d = (0.02 * rng.standard_normal(r) for _ in range(3))
+        lambda_d = np.concatenate([[0.5], 0.005 * rng.standard_normal(5 - r)])
+        z = 0.05 * rng.standard_normal(6 - r)
+        out = module["hand_control"](
+            q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
+            lambda_d=lambda_d, f_meas=rng.standard_normal(6), z=z, k_p=np.array([K_P]),
+            k_v=np.array([K_V]), k_f=np.array([K_F]), dt=np.array([1e-3]), mu=np.array([MU]),
+            margin=np.array([MARGIN]), s_max=np.array([20.0]))
+        dyn = hand_plant.solve(state, out["tau_unsaturated"], stabilize=False)
+        w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
+        _, J_A, JAdot_vo, P_T = tool.kinematics(state.y, state.y_dot)
+        u_ddot = np.linalg.lstsq(shape.J_r(u), J_A @ dyn.v_dot_o + JAdot_vo, rcond=None)[0]
+        wrench = np.concatenate([hand_plant.n * dyn.f_s, hand_plant.A.T @ dyn.m_s])
+        f_surface = P_T @ wrench
+        B = shape.B(u)
+        worst_range = max(worst_range, float(np.abs(shape.J_r(u).T @ f_surface).max())
+                          / np.linalg.norm(f_surface))
+        worst = max(worst, rel_err(u_ddot, w),
+                    rel_err(np.linalg.lstsq(B, f_surface, rcond=None)[0],
+                            lambda_d + K_F * out["z_next"]))
+        worst_f = max(worst_f, rel_err(dyn.f_c, out["f_c"]))
+    record_error(variant.name, "Theorem 4: (48), (51) on plant", worst, 10)
+    record_error(variant.name, "fingertip forces vs commanded", worst_f, 10)
+    assert worst < 1e-9 and worst_f < 1e-9 and worst_range < 1e-12
 
 
 def test_massless_object_law_of_the_paper_misses_with_a_real_pen(task, module, plant, tmp_path):

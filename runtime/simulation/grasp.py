@@ -5,22 +5,26 @@ Two Pinocchio models: the hand (the robot) and the object (a free-flyer body wit
 mass and inertia, frames at the contact points and at the tool point; its pose is the state's
 y, integrated on its own configuration space). Fingertips stick to their contact points
 (3 constraints each, the contact forces f_c are free: the friction cones are checked, not
-imposed) and the tool point stays on the plane n . (p - p0) = 0:
+imposed) and the tool point stays on the plane n . (p - p0) = 0; optionally (a face of the
+object on the plane, 001 Sec. 5.1's r = 3 or 2) the object cannot turn about k world axes A
+(k x 3), A omega = 0, its orientation held at R0 about them (A log(R R0^T) = 0):
 
-    [ M_h    0       J_h^T    0     ] [q_ddot]   [ tau - h_h                  ]
-    [ 0      M_o    -J_oc^T   J_sn^T] [v_dot_o] = [ -h_o                       ]
-    [ J_h   -J_oc    0        0     ] [f_c   ]   [ a_oc - a_h - stabilisation ]
-    [ 0      J_sn    0        0     ] [f_s   ]   [ -n . a_s - stabilisation   ]
+    [ M_h    0       J_h^T    0       0     ] [q_ddot ]   [ tau - h_h                  ]
+    [ 0      M_o    -J_oc^T   J_sn^T  J_sA^T] [v_dot_o]   [ -h_o                       ]
+    [ J_h   -J_oc    0        0       0     ] [f_c    ] = [ a_oc - a_h - stabilisation ]
+    [ 0      J_sn    0        0       0     ] [f_s    ]   [ -n . a_s - stabilisation   ]
+    [ 0      J_sA    0        0       0     ] [m_s    ]   [ -stabilisation             ]
 
 f_c: forces (N) of the fingertips on the object; f_s: force (N) of the tool on the plane along
-the unit n. Jacobians and drifts (classical accelerations at zero joint acceleration) of every
-point come from ``getFrameJacobian`` and ``getFrameClassicalAcceleration``; M and h from
-``crba`` and ``nonLinearEffects``.
+the unit n; m_s: couples (N m) of the object on the plane about the axes A (J_sA = A J_omega;
+a free flyer's world angular acceleration has no drift). Jacobians and drifts (classical
+accelerations at zero joint acceleration) of every point come from ``getFrameJacobian`` and
+``getFrameClassicalAcceleration``; M and h from ``crba`` and ``nonLinearEffects``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -62,6 +66,7 @@ class HandDynamics:
     v_dot_o: np.ndarray  # object (6, local frame)
     f_c: np.ndarray      # 3 fingers, fingertips on the object (world axes, N)
     f_s: float           # tool on the plane along n (N)
+    m_s: np.ndarray = field(default_factory=lambda: np.zeros(0))  # couples about A (N m)
 
 
 def object_model(grasp: Grasp) -> pin.Model:
@@ -80,10 +85,13 @@ def object_model(grasp: Grasp) -> pin.Model:
 
 class HandPlant:
     """Hand ``hand`` holding ``grasp``'s object, its tool on the plane through ``point`` with
-    unit ``normal`` (world); the state's y is the object's pose (7), y_dot its velocity (6)."""
+    unit ``normal`` (world), not turning about the world axes ``blocked`` (k x 3, default none)
+    from the orientation ``reference`` (3 x 3, default 1); the state's y is the object's pose
+    (7), y_dot its velocity (6)."""
 
     def __init__(self, hand: pin.Model, grasp: Grasp, normal: np.ndarray,
-                 point: np.ndarray, baumgarte: float = 50.0):
+                 point: np.ndarray, baumgarte: float = 50.0,
+                 blocked: np.ndarray | None = None, reference: np.ndarray | None = None):
         self.hand, self.grasp = hand, grasp
         self.obj = object_model(grasp)
         self.model, self.y_model = hand, self.obj
@@ -94,6 +102,8 @@ class HandPlant:
         self.n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
         self.p0 = np.asarray(point, dtype=float)
         self.baumgarte = baumgarte
+        self.A = np.zeros((0, 3)) if blocked is None else np.asarray(blocked, float).reshape(-1, 3)
+        self.R0 = np.eye(3) if reference is None else np.asarray(reference, dtype=float)
 
     def points(self, model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray,
                frames: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -126,13 +136,17 @@ class HandPlant:
         p_s, J_s, a_s = p_c[k:], J_oc[k:], a_c[k:]
         p_c, J_oc, a_c = p_c[:k], J_oc[:k], a_c[:k]
         J_sn = self.n @ J_s
-        size = n_h + n_o + k + 1
+        na = self.A.shape[0]
+        J_sA = self.A @ pin.getFrameJacobian(self.obj, self.od, self.tool,
+                                             pin.LOCAL_WORLD_ALIGNED)[3:]
+        size = n_h + n_o + k + 1 + na
         K, rhs = np.zeros((size, size)), np.zeros(size)
-        o, c, s = n_h, n_h + n_o, n_h + n_o + k
+        o, c, s, a = n_h, n_h + n_o, n_h + n_o + k, n_h + n_o + k + 1
         K[:o, :o], K[:o, c:s] = M_h, J_h.T
-        K[o:c, o:c], K[o:c, c:s], K[o:c, s] = M_o, -J_oc.T, J_sn
+        K[o:c, o:c], K[o:c, c:s], K[o:c, s], K[o:c, a:] = M_o, -J_oc.T, J_sn, J_sA.T
         K[c:s, :o], K[c:s, o:c] = J_h, -J_oc
         K[s, o:c] = J_sn
+        K[a:, o:c] = J_sA
         rhs[:o] = tau - h_h
         rhs[o:c] = -h_o
         rhs[c:s] = a_c - a_h
@@ -141,8 +155,11 @@ class HandPlant:
             w = self.baumgarte
             rhs[c:s] -= 2 * w * (J_h @ x.v - J_oc @ x.y_dot) + w * w * (p_h - p_c)
             rhs[s] -= 2 * w * (J_sn @ x.y_dot) + w * w * (self.n @ (p_s - self.p0))
+            if na:
+                R = self.od.oMf[self.tool].rotation
+                rhs[a:] -= 2 * w * (J_sA @ x.y_dot) + w * w * (self.A @ pin.log3(R @ self.R0.T))
         sol = np.linalg.solve(K, rhs)
-        return HandDynamics(sol[:o], sol[o:c], sol[c:s], float(sol[s]))
+        return HandDynamics(sol[:o], sol[o:c], sol[c:s], float(sol[s]), sol[a:])
 
     def accelerations(self, t: float, x: State, tau: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
