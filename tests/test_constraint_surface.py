@@ -610,3 +610,106 @@ def test_gauss_newton_residual_is_the_distance_to_the_surface(tasks, tmp_path):
         out = fn(**_law_args(q, np.zeros(6), 5, 1, "pose"), u_guess=PLANE_U)
         assert out["residual"].item() == pytest.approx(expected, abs=1e-12)
         assert expected > 0.02 and fn.last_status == 4
+
+
+# --- Theorem 1 with a general tau_n; Example 1's printed tau ----------------------------------
+
+
+@pytest.mark.parametrize("name", list(EXAMPLES))
+def test_theorem_1_holds_for_any_tau_n_in_the_null_space_of_H_T(name, tasks, modules):
+    """Theorem 1: tau = M H w + N_cal + tau_n (16) gives u'' = w (19) for every tau_n with
+    H^T tau_n = 0, H = J^-1 J_r. The generated law at lambda_d = 0, z = 0 is (16) with
+    tau_n = 0; tau_n is then drawn from an SVD basis of null(H^T) (numpy, from Pinocchio's J_A
+    and the task's J_r, not from the generated B), |tau_n| ~ 30 N m. On the plant u'' = w and
+    the surface takes exactly tau_n: lambda = (J^T B)^+ tau_n; a tau_n outside null(H^T)
+    breaks (19)."""
+    task, module = tasks[name], modules[name]
+    plant, states = _states(task, np.random.default_rng(21), 10)
+    r, m = task.surface.r, (6 if task.surface.space == "pose" else 3)
+    rng = np.random.default_rng(22)
+    worst = worst_lam = 0.0
+    for s in states:
+        u_d, u_dot_d, u_ddot_d = (s.y + 0.05 * rng.standard_normal(r), rng.standard_normal(r),
+                                  rng.standard_normal(r))
+        out = module["cole_control"](q=s.q, q_dot=s.v, u_d=u_d, u_dot_d=u_dot_d,
+                                     u_ddot_d=u_ddot_d, lambda_d=np.zeros(m - r),
+                                     f_meas=np.zeros(m), z=np.zeros(m - r), k_p=np.array([K_P]),
+                                     k_v=np.array([K_V]), k_f=np.array([K_F]),
+                                     dt=np.array([1e-3]))
+        _, J_A, _, _ = plant.kinematics(s.q, s.v)
+        H = np.linalg.solve(J_A, plant.J_r(s.y))
+        _, sv, Vt = np.linalg.svd(H.T)
+        assert sv[-1] > 1e-6 * sv[0]
+        null = Vt[r:].T  # nv x (m - r): H^T null = 0
+        tau_n = 30.0 * null @ rng.standard_normal(m - r)
+        w = u_ddot_d + K_V * (u_dot_d - s.y_dot) + K_P * (u_d - s.y)
+        dyn = plant.solve(s, out["tau_unsaturated"] + tau_n, stabilize=False)
+        B = module["surface"](u=s.y, u_dot=s.y_dot)["B"].reshape(m, -1)
+        worst = max(worst, rel_err(dyn.u_ddot, w))
+        worst_lam = max(worst_lam, rel_err(_lam(module, s, dyn.mu),
+                                           np.linalg.lstsq(J_A.T @ B, tau_n, rcond=None)[0]))
+        outside = plant.solve(s, out["tau_unsaturated"] + 30.0 * H[:, 0] / np.linalg.norm(
+            H[:, 0]), stabilize=False)
+        assert rel_err(outside.u_ddot, w) > 1e-2
+    record_error(name, "Theorem 1, general tau_n: (19)", worst, len(states))
+    record_error(name, "Theorem 1: lambda = (J^T B)^+ tau_n", worst_lam, len(states))
+    assert worst < 1e-9 and worst_lam < 1e-9
+
+
+def test_erratum_example_1_tau_keeps_the_integral_force_term(tasks, modules):
+    """Example 1 prints tau = [0 0 1]^T (u_d'' + k_1 e_r' + k_2 e_r) + [1 0 0]^T: Theorem 3's
+    law (24) at z = int e_f = 0. The generated law is (24): with Pinocchio's M and N_cal = h
+    (J = 1, J_r constant) tau = M e_z w + h + B (lambda_d + k_f z+), i.e. the printed tau plus
+    J^T B k_f z+. The term matters: under a constant unmodelled push d = 0.3 N into the wall
+    (x), the printed law leaves e_f = -d forever, while (24) drives e_f to 0 as (1 - k_f dt)^k
+    (the exact discrete response of e_f + k_f int e_f = 0 with the sensor a sample late)."""
+    task, module = tasks["cartesian3_peg"], modules["cartesian3_peg"]
+    plant, states = _states(task, np.random.default_rng(23), 10)
+    rng = np.random.default_rng(24)
+    lambda_d = np.array([1.0, 0.0])
+    worst = 0.0
+    for s in states:
+        u_d, u_dot_d, u_ddot_d = (s.y + 0.05 * rng.standard_normal(1), rng.standard_normal(1),
+                                  rng.standard_normal(1))
+        z = rng.standard_normal(2)
+        out = module["cole_control"](q=s.q, q_dot=s.v, u_d=u_d, u_dot_d=u_dot_d,
+                                     u_ddot_d=u_ddot_d, lambda_d=lambda_d,
+                                     f_meas=rng.standard_normal(3), z=z, k_p=np.array([K_P]),
+                                     k_v=np.array([K_V]), k_f=np.array([K_F]),
+                                     dt=np.array([1e-3]))
+        ref = pinocchio_dynamics(task.robot.model, task.robot.frame, s.q, s.v)
+        B = module["surface"](u=s.y, u_dot=s.y_dot)["B"].reshape(3, 2)
+        assert rel_err(np.abs(B), np.eye(3)[:, :2]) < 1e-15  # the paper's B (columns' signs)
+        w = u_ddot_d + K_V * (u_dot_d - s.y_dot) + K_P * (u_d - s.y)
+        printed = ref["M"] @ np.array([0.0, 0.0, 1.0]) * w + ref["h"] + B @ lambda_d
+        dropped = B @ (K_F * out["z_next"])
+        worst = max(worst, rel_err(out["tau_unsaturated"], printed + dropped))
+        assert np.linalg.norm(dropped) > 1e-2
+    record_error("cartesian3_peg", "Example 1: tau = printed + J^T B k_f z+", worst, 10)
+    assert worst < 1e-12
+    # a constant push d into the wall: the robot at rest on its hole, u_d = u
+    s, dt, d, steps = states[0], 1e-3, 0.3, 1000
+    s = State(s.q, np.zeros(3), s.y, np.zeros(1))
+    push = np.array([d, 0.0, 0.0])
+    e_f = {"(24)": [], "printed": []}
+    for law in e_f:
+        z, f_meas = np.zeros(2), B @ lambda_d
+        for _ in range(steps):
+            out = module["cole_control"](q=s.q, q_dot=s.v, u_d=s.y, u_dot_d=np.zeros(1),
+                                         u_ddot_d=np.zeros(1), lambda_d=lambda_d, f_meas=f_meas,
+                                         z=z, k_p=np.array([K_P]), k_v=np.array([K_V]),
+                                         k_f=np.array([K_F]), dt=np.array([dt]))
+            tau = out["tau_unsaturated"] - (B @ (K_F * out["z_next"]) if law == "printed" else 0)
+            dyn = plant.solve(s, tau + push, stabilize=False)
+            assert np.abs(dyn.u_ddot).max() < 1e-9  # the force channel does not move the peg
+            lam = _lam(module, s, dyn.mu)
+            e_f[law].append(lambda_d - lam)
+            z, f_meas = out["z_next"], dyn.mu
+    full, printed_e = np.array(e_f["(24)"]), np.array(e_f["printed"])
+    k = np.arange(steps)
+    sign = B[0, 0]  # lambda_1 is the force along B's first column, +-x
+    # the measured lambda lags one sample: e_f,k = -d (1 - k_f dt)^k exactly
+    assert np.abs(full[:, 0] + sign * d * (1 - K_F * dt) ** k).max() < 1e-9
+    assert abs(full[-1, 0]) < 0.01 * d and np.abs(full[:, 1]).max() < 1e-12
+    assert np.abs(printed_e[:, 0] + sign * d).max() < 1e-12
+    record_error("cartesian3_peg", "Example 1: |e_f(1 s)| / d, (24)", abs(full[-1, 0] / d), 1)

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.optimize import linprog
 from test_constraint_surface import pinocchio_dynamics
 
 from hybridgen.derive.codegen import generate
@@ -395,6 +396,115 @@ def test_erratum_28_needs_P_inverse_with_euler_angles(task, module, plant):
     U = np.eye(6)
     U[:3, 3:] = out["U_bar"][:3, 3:]  # [[1, -(R c_o)x], [0, 1]]
     assert rel_err(U @ out["Y"], Xdot) > 1e-3
+
+
+def _contact_frame(n: np.ndarray) -> np.ndarray:
+    """A contact frame C_f (object axes): z along the inward normal n, x horizontal."""
+    x = np.cross([0.0, 0.0, 1.0], n)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(n, x), n])
+
+
+def test_erratum_29_offsets_are_R_o_c_i(task, module, plant):
+    """(29) prints U_i = [1, -(R_i c_i)x] with R_i the contact frame's orientation relative to
+    the object; the contact point's offset from the centre of mass in world axes is R_o c_i.
+    Against Pinocchio's contact-point velocities of the free-flyer pen (v_i = J_oc v_o): the
+    generated G (R_o c_i) to 1e-12; the printed U_i, with R_i the natural contact frames (z
+    along the normal) or even R_i = 1 (frames aligned with the object), miss the rotational
+    part v_i - v_o = w x (R_o c_i) by more than 5e-2 relative once the pen is turned (angles
+    up to 0.2 rad), and R_i = 1 agrees only where R_o = 1."""
+    hand_plant, _ = plant
+    worst, printed_min = 0.0, np.inf
+    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(29), 10):
+        out = module["grasp"](q=state.q, q_dot=state.v)
+        _, J_oc, _ = hand_plant.points(hand_plant.obj, hand_plant.od, state.y, state.y_dot,
+                                        hand_plant.contacts)
+        v_true = J_oc @ state.y_dot
+        rotation = v_true - np.tile(out["Y"][:3], 3)  # w x (offset_i): what the offsets give
+        worst = max(worst, rel_err(out["G"].T @ out["Y"], v_true))
+        for frames in ([_contact_frame(n) for n in task.grasp.normals], [np.eye(3)] * 3):
+            U_printed = np.vstack([np.hstack([np.eye(3), -pin.skew(R_i @ c)])
+                                   for R_i, c in zip(frames, task.grasp.contacts, strict=True)])
+            printed_min = min(printed_min, rel_err(
+                U_printed @ out["Y"] - np.tile(out["Y"][:3], 3), rotation))
+    record_error("hand_pen", "(29) with R_o c_i vs Pinocchio", worst, 10)
+    record_error("hand_pen", "(29) as printed: min error", printed_min, 10)
+    assert worst < 1e-12 and printed_min > 5e-2
+    upright = hand_plant.place(np.array([0.0, 0.0, -0.40, 0.0, 0.0, 0.0]), HAND_REFERENCE_Q)[0]
+    G = module["grasp"](q=upright, q_dot=np.zeros(9))["G"]
+    G_aligned = np.hstack([np.vstack([np.eye(3), pin.skew(c)]) for c in task.grasp.contacts])
+    assert rel_err(G, G_aligned) < 1e-9
+
+
+# --- force closure with the friction cones (Sec. 5.1: G maps FC onto R^6) ---------------------
+
+CONE_EDGES = 16
+
+
+def _cone_wrenches(G: np.ndarray, normals: list[np.ndarray], mu: float) -> np.ndarray:
+    """G times the edges of each contact's friction cone, linearised as an inscribed pyramid
+    of CONE_EDGES faces (6 x m CONE_EDGES): the cone image G(FC) is their nonnegative span."""
+    cols = []
+    for i, n in enumerate(normals):
+        C = _contact_frame(n)
+        for a in np.linspace(0, 2 * np.pi, CONE_EDGES, endpoint=False):
+            edge = n + mu * (np.cos(a) * C[:, 0] + np.sin(a) * C[:, 1])
+            cols.append(G[:, 3 * i:3 * i + 3] @ edge)
+    return np.column_stack(cols)
+
+
+def force_closure(G: np.ndarray, normals: list[np.ndarray], mu: float) -> bool:
+    """G(FC) = R^6 iff each of the 12 wrenches +-e_k is a nonnegative combination of the cone
+    wrenches (a convex cone containing +-e_k for every k is R^6): 12 LP feasibility problems
+    (HiGHS, scipy.optimize.linprog)."""
+    W = _cone_wrenches(G, normals, mu)
+    for target in np.vstack([np.eye(6), -np.eye(6)]):
+        res = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=target, bounds=(0, None),
+                      method="highs")
+        if res.status != 0:
+            return False
+    return True
+
+
+def closure_threshold(G: np.ndarray, normals: list[np.ndarray]) -> float:
+    """The smallest friction coefficient (to 1e-4) at which the linearised grasp is force
+    closure (bisection on [0, 2])."""
+    lo, hi = 0.0, 2.0
+    assert force_closure(G, normals, hi)
+    while hi - lo > 1e-4:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if force_closure(G, normals, mid) else (mid, hi)
+    return hi
+
+
+def test_hand_pen_grasp_is_force_closure_with_friction_cones(task, module, plant):
+    """Theorem 4 needs force closure, not only rank G = 6 (what the task check tests). For the
+    generated G at the grasp's states and the task's normals (R_o n_i): force closure at the
+    demo's mu = 0.8 (linearised cones, 16 edges, inscribed: conservative); not at mu = 0 (three
+    frictionless points cannot resist a couple about the pen's axis), though rank G = 6 there
+    too; the hand_pen grasp is force closure for every mu > 0 (threshold below 0.01). A grasp
+    with the three contacts on one half of the grip (90, 150 and 210 degrees) also has
+    rank G = 6 but needs mu above a threshold: measured 0.5774 (= tan 30 deg)."""
+    hand_plant, _ = plant
+    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(31), 3):
+        G = module["grasp"](q=state.q, q_dot=state.v)["G"]
+        pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.y)
+        R = hand_plant.od.oMi[1].rotation
+        normals = [R @ n for n in task.grasp.normals]
+        assert np.linalg.matrix_rank(G) == 6
+        assert force_closure(G, normals, MU)
+        assert not force_closure(G, normals, 0.0)
+        assert closure_threshold(G, normals) < 0.01
+    angles = np.radians([90.0, 150.0, 210.0])
+    contacts = [0.01 * np.array([np.cos(a), np.sin(a), 0.0]) for a in angles]
+    normals = [-c / np.linalg.norm(c) for c in contacts]
+    G = np.hstack([np.vstack([np.eye(3), pin.skew(c)]) for c in contacts])
+    assert np.linalg.matrix_rank(G) == 6
+    threshold = closure_threshold(G, normals)
+    record_error("half grip (90, 150, 210 deg)", "force-closure mu threshold", threshold, 1)
+    assert not force_closure(G, normals, 0.5) and force_closure(G, normals, 0.8)
+    # the in-plane friction the threshold needs lies along a pyramid edge: tan 30 deg exactly
+    assert abs(threshold - np.tan(np.radians(30.0))) < 2e-4
 
 
 def test_erratum_41_42_drop_velocity_product_terms(task, plant):
