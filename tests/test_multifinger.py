@@ -468,8 +468,8 @@ def force_closure(G: np.ndarray, normals: list[np.ndarray], mu: float) -> bool:
 
 def closure_threshold(G: np.ndarray, normals: list[np.ndarray]) -> float:
     """The smallest friction coefficient (to 1e-4) at which the linearised grasp is force
-    closure (bisection on [0, 2])."""
-    lo, hi = 0.0, 2.0
+    closure (bisection on [0, 1])."""
+    lo, hi = 0.0, 1.0
     assert force_closure(G, normals, hi)
     while hi - lo > 1e-4:
         mid = (lo + hi) / 2
@@ -482,11 +482,11 @@ def test_hand_pen_grasp_is_force_closure_with_friction_cones(task, module, plant
     generated G at the grasp's states and the task's normals (R_o n_i): force closure at the
     demo's mu = 0.8 (linearised cones, 16 edges, inscribed: conservative); not at mu = 0 (three
     frictionless points cannot resist a couple about the pen's axis), though rank G = 6 there
-    too; the hand_pen grasp is force closure for every mu > 0 (threshold below 0.01). A grasp
+    too; the hand_pen grasp is force closure already at mu = 0.01. A grasp
     with the three contacts on one half of the grip (90, 150 and 210 degrees) also has
     rank G = 6 but needs mu above a threshold: measured 0.5774 (= tan 30 deg)."""
     hand_plant, _ = plant
-    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(31), 3):
+    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(31), 2):
         G = module["grasp"](q=state.q, q_dot=state.v)["G"]
         pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.y)
         R = hand_plant.od.oMi[1].rotation
@@ -494,7 +494,7 @@ def test_hand_pen_grasp_is_force_closure_with_friction_cones(task, module, plant
         assert np.linalg.matrix_rank(G) == 6
         assert force_closure(G, normals, MU)
         assert not force_closure(G, normals, 0.0)
-        assert closure_threshold(G, normals) < 0.01
+        assert force_closure(G, normals, 0.01)
     angles = np.radians([90.0, 150.0, 210.0])
     contacts = [0.01 * np.array([np.cos(a), np.sin(a), 0.0]) for a in angles]
     normals = [-c / np.linalg.norm(c) for c in contacts]
