@@ -261,6 +261,9 @@ def test_theorem_4_with_r_3_and_2_on_the_plant(face):
                     rel_err(np.linalg.lstsq(B, f_surface, rcond=None)[0],
                             lambda_d + K_F * out["z_next"]))
         worst_f = max(worst_f, rel_err(dyn.f_c, out["f_c"]))
+        # on the constraint manifold the Baumgarte terms (A log(R R0^T) with yaw free) vanish
+        held = hand_plant.solve(state, out["tau_unsaturated"], stabilize=True)
+        assert rel_err(held.v_dot_o, dyn.v_dot_o) < 1e-8
     record_error(variant.name, "Theorem 4: (48), (51) on plant", worst, 10)
     record_error(variant.name, "fingertip forces vs commanded", worst_f, 10)
     assert worst < 1e-9 and worst_f < 1e-9 and worst_range < 1e-12
