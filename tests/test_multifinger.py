@@ -9,11 +9,13 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from scipy.optimize import linprog
 from test_constraint_surface import pinocchio_dynamics
 
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.grasp import GraspError, parse_grasp
 from hybridgen.derive.models import example_robot_urdf
+from hybridgen.derive.surfaces import parse_surface
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.scenarios.surfaces import (
@@ -29,6 +31,7 @@ from reference import rel_err, zoh_pd_response
 
 ROOT = Path(__file__).resolve().parents[1]
 K_P, K_V, K_F, MU, MARGIN = 100.0, 20.0, 5.0, 0.8, 0.2
+PEN_SCALE = np.array([0.02, 0.02, 0.2, 0.2, 0.2])  # amplitudes of hand_pen's random u
 
 
 @pytest.fixture(scope="module")
@@ -48,16 +51,17 @@ def plant(task):
     return HandPlant(task.robot.model, task.grasp, shape.B(u0)[:3, 0], shape.phi(u0)[:3]), shape
 
 
-def _consistent_states(task, plant, rng, count):
-    """Random object poses on the plane and random object twists tangent to it; the hand placed
-    on the contact points with q' = J^-1 J_oc v_o (velocity-consistent grasp)."""
+def _consistent_states(task, plant, rng, count, scale=PEN_SCALE):
+    """Random object poses on the surface (u within +-scale) and random object twists tangent
+    to it; the hand placed on the contact points with q' = J^-1 J_oc v_o (velocity-consistent
+    grasp)."""
     hand_plant, shape = plant
     tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
     out = []
     for _ in range(count):
-        u = np.array([0.02, 0.02, 0.2, 0.2, 0.2]) * rng.uniform(-1, 1, 5)
-        q, qo = hand_plant.place(shape.phi(u), HAND_REFERENCE_Q)
-        ud = rng.uniform(-0.3, 0.3, 5)
+        u = scale * rng.uniform(-1, 1, len(scale))
+        q, qo = hand_plant.place(np.ravel(shape.phi(u)).astype(float), HAND_REFERENCE_Q)
+        ud = rng.uniform(-0.3, 0.3, len(scale))
         _, J_A, _, _ = tool.kinematics(qo, np.zeros(6))
         vo = np.linalg.lstsq(J_A, shape.J_r(u) @ ud, rcond=None)[0]
         _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, q, np.zeros(9),
@@ -182,6 +186,87 @@ def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
     record_error("hand_pen", "Theorem 4: (48), (51) on plant", worst, 20)
     record_error("hand_pen", "fingertip forces vs commanded", worst_f, 20)
     assert worst < 1e-9 and worst_f < 1e-9
+
+
+# --- Theorem 4 with r = 3 and r = 2 (Sec. 5.1: the contact at a smooth point of the object) -----
+
+# The pen's flat end on the horizontal plane z = -0.40 (the pen upright, as at u = 0 of
+# hand_pen): r = 3 slides and turns about the normal (a frictional point contact in Cole's
+# words), r = 2 only slides (a soft finger contact). B: the push along -z and the couples about
+# the blocked roll (and pitch, yaw) rates; only the push is one-sided.
+FACE_SURFACES = {
+    3: ({"space": "pose", "parameters": ["x", "y", "yaw"], "constants": {"z0": -0.40},
+         "phi": ["x", "y", "z0", "0", "0", "yaw"],
+         "domain": {"x": [-0.05, 0.05], "y": [-0.05, 0.05], "yaw": [-0.5, 0.5]},
+         "normals": [[0, 0, -1, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0]],
+         "unilateral": [True, False, False]},
+        np.array([0.02, 0.02, 0.2]), np.eye(3)[:2]),
+    2: ({"space": "pose", "parameters": ["x", "y"], "constants": {"z0": -0.40},
+         "phi": ["x", "y", "z0", "0", "0", "0"],
+         "domain": {"x": [-0.05, 0.05], "y": [-0.05, 0.05]},
+         "normals": [[0, 0, -1, 0, 0, 0], [0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 1, 0],
+                     [0, 0, 0, 0, 0, 1]],
+         "unilateral": [True, False, False, False]},
+        np.array([0.02, 0.02]), np.eye(3)),
+}
+
+
+@pytest.fixture(scope="module", params=[3, 2], ids=["r=3", "r=2"])
+def face(request, task, tmp_path_factory):
+    """hand_pen with the pen's flat end on the plane (r = 3 or 2): the task, its generated
+    module, the plant (tool on the plane, the object not turning about the blocked axes) and
+    the amplitudes of the random surface coordinates."""
+    r = request.param
+    table, scale, blocked = FACE_SURFACES[r]
+    variant = dataclasses.replace(task, name=f"hand_face_r{r}", surface=parse_surface(table),
+                                  functions=("grasp", "hand_control"))
+    module = load(generate(variant, tmp_path_factory.mktemp("face") / variant.name))
+    shape = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(variant.surface))
+    hand_plant = HandPlant(task.robot.model, task.grasp, [0.0, 0.0, -1.0], [0.0, 0.0, -0.40],
+                           blocked=blocked)
+    return variant, module, (hand_plant, shape), scale
+
+
+def test_theorem_4_with_r_3_and_2_on_the_plant(face):
+    """(45) for the pen's flat end on the plane, on a plant that enforces the face contact
+    (the tip on the plane and A omega = 0 for the blocked axes, multipliers f_s and the couples
+    m_s): u'' = w (48); the plant's generalized contact force P^T [n f_s; A^T m_s] lies in
+    range(B) (J_r^T of it is zero: the frictionless surface of Sec. 2) and its lambda =
+    lambda_d + k_f z+ (51) in all 6 - r components; fingertip forces as commanded."""
+    variant, module, plant, scale = face
+    hand_plant, shape = plant
+    r = len(scale)
+    tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(variant.surface))
+    rng = np.random.default_rng(40 + r)
+    worst = worst_f = worst_range = 0.0
+    for state, u, ud in _consistent_states(variant, plant, rng, 10, scale):
+        u_d, u_dot_d, u_ddot_d = (0.02 * rng.standard_normal(r) for _ in range(3))
+        lambda_d = np.concatenate([[0.5], 0.005 * rng.standard_normal(5 - r)])
+        z = 0.05 * rng.standard_normal(6 - r)
+        out = module["hand_control"](
+            q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
+            lambda_d=lambda_d, f_meas=rng.standard_normal(6), z=z, k_p=np.array([K_P]),
+            k_v=np.array([K_V]), k_f=np.array([K_F]), dt=np.array([1e-3]), mu=np.array([MU]),
+            margin=np.array([MARGIN]), s_max=np.array([20.0]))
+        dyn = hand_plant.solve(state, out["tau_unsaturated"], stabilize=False)
+        w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
+        _, J_A, JAdot_vo, P_T = tool.kinematics(state.y, state.y_dot)
+        u_ddot = np.linalg.lstsq(shape.J_r(u), J_A @ dyn.v_dot_o + JAdot_vo, rcond=None)[0]
+        wrench = np.concatenate([hand_plant.n * dyn.f_s, hand_plant.A.T @ dyn.m_s])
+        f_surface = P_T @ wrench
+        B = shape.B(u)
+        worst_range = max(worst_range, float(np.abs(shape.J_r(u).T @ f_surface).max())
+                          / np.linalg.norm(f_surface))
+        worst = max(worst, rel_err(u_ddot, w),
+                    rel_err(np.linalg.lstsq(B, f_surface, rcond=None)[0],
+                            lambda_d + K_F * out["z_next"]))
+        worst_f = max(worst_f, rel_err(dyn.f_c, out["f_c"]))
+        # on the constraint manifold the Baumgarte terms (A log(R R0^T) with yaw free) vanish
+        held = hand_plant.solve(state, out["tau_unsaturated"], stabilize=True)
+        assert rel_err(held.v_dot_o, dyn.v_dot_o) < 1e-8
+    record_error(variant.name, "Theorem 4: (48), (51) on plant", worst, 10)
+    record_error(variant.name, "fingertip forces vs commanded", worst_f, 10)
+    assert worst < 1e-9 and worst_f < 1e-9 and worst_range < 1e-12
 
 
 def test_massless_object_law_of_the_paper_misses_with_a_real_pen(task, module, plant, tmp_path):
@@ -314,6 +399,115 @@ def test_erratum_28_needs_P_inverse_with_euler_angles(task, module, plant):
     U = np.eye(6)
     U[:3, 3:] = out["U_bar"][:3, 3:]  # [[1, -(R c_o)x], [0, 1]]
     assert rel_err(U @ out["Y"], Xdot) > 1e-3
+
+
+def _contact_frame(n: np.ndarray) -> np.ndarray:
+    """A contact frame C_f (object axes): z along the inward normal n, x horizontal."""
+    x = np.cross([0.0, 0.0, 1.0], n)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(n, x), n])
+
+
+def test_erratum_29_offsets_are_R_o_c_i(task, module, plant):
+    """(29) prints U_i = [1, -(R_i c_i)x] with R_i the contact frame's orientation relative to
+    the object; the contact point's offset from the centre of mass in world axes is R_o c_i.
+    Against Pinocchio's contact-point velocities of the free-flyer pen (v_i = J_oc v_o): the
+    generated G (R_o c_i) to 1e-12; the printed U_i, with R_i the natural contact frames (z
+    along the normal) or even R_i = 1 (frames aligned with the object), miss the rotational
+    part v_i - v_o = w x (R_o c_i) by more than 5e-2 relative once the pen is turned (angles
+    up to 0.2 rad), and R_i = 1 agrees only where R_o = 1."""
+    hand_plant, _ = plant
+    worst, printed_min = 0.0, np.inf
+    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(29), 10):
+        out = module["grasp"](q=state.q, q_dot=state.v)
+        _, J_oc, _ = hand_plant.points(hand_plant.obj, hand_plant.od, state.y, state.y_dot,
+                                        hand_plant.contacts)
+        v_true = J_oc @ state.y_dot
+        rotation = v_true - np.tile(out["Y"][:3], 3)  # w x (offset_i): what the offsets give
+        worst = max(worst, rel_err(out["G"].T @ out["Y"], v_true))
+        for frames in ([_contact_frame(n) for n in task.grasp.normals], [np.eye(3)] * 3):
+            U_printed = np.vstack([np.hstack([np.eye(3), -pin.skew(R_i @ c)])
+                                   for R_i, c in zip(frames, task.grasp.contacts, strict=True)])
+            printed_min = min(printed_min, rel_err(
+                U_printed @ out["Y"] - np.tile(out["Y"][:3], 3), rotation))
+    record_error("hand_pen", "(29) with R_o c_i vs Pinocchio", worst, 10)
+    record_error("hand_pen", "(29) as printed: min error", printed_min, 10)
+    assert worst < 1e-12 and printed_min > 5e-2
+    upright = hand_plant.place(np.array([0.0, 0.0, -0.40, 0.0, 0.0, 0.0]), HAND_REFERENCE_Q)[0]
+    G = module["grasp"](q=upright, q_dot=np.zeros(9))["G"]
+    G_aligned = np.hstack([np.vstack([np.eye(3), pin.skew(c)]) for c in task.grasp.contacts])
+    assert rel_err(G, G_aligned) < 1e-9
+
+
+# --- force closure with the friction cones (Sec. 5.1: G maps FC onto R^6) ---------------------
+
+CONE_EDGES = 16
+
+
+def _cone_wrenches(G: np.ndarray, normals: list[np.ndarray], mu: float) -> np.ndarray:
+    """G times the edges of each contact's friction cone, linearised as an inscribed pyramid
+    of CONE_EDGES faces (6 x m CONE_EDGES): the cone image G(FC) is their nonnegative span."""
+    cols = []
+    for i, n in enumerate(normals):
+        C = _contact_frame(n)
+        for a in np.linspace(0, 2 * np.pi, CONE_EDGES, endpoint=False):
+            edge = n + mu * (np.cos(a) * C[:, 0] + np.sin(a) * C[:, 1])
+            cols.append(G[:, 3 * i:3 * i + 3] @ edge)
+    return np.column_stack(cols)
+
+
+def force_closure(G: np.ndarray, normals: list[np.ndarray], mu: float) -> bool:
+    """G(FC) = R^6 iff each of the 12 wrenches +-e_k is a nonnegative combination of the cone
+    wrenches (a convex cone containing +-e_k for every k is R^6): 12 LP feasibility problems
+    (HiGHS, scipy.optimize.linprog)."""
+    W = _cone_wrenches(G, normals, mu)
+    for target in np.vstack([np.eye(6), -np.eye(6)]):
+        res = linprog(np.zeros(W.shape[1]), A_eq=W, b_eq=target, bounds=(0, None),
+                      method="highs")
+        if res.status != 0:
+            return False
+    return True
+
+
+def closure_threshold(G: np.ndarray, normals: list[np.ndarray]) -> float:
+    """The smallest friction coefficient (to 1e-4) at which the linearised grasp is force
+    closure (bisection on [0, 1])."""
+    lo, hi = 0.0, 1.0
+    assert force_closure(G, normals, hi)
+    while hi - lo > 1e-4:
+        mid = (lo + hi) / 2
+        lo, hi = (lo, mid) if force_closure(G, normals, mid) else (mid, hi)
+    return hi
+
+
+def test_hand_pen_grasp_is_force_closure_with_friction_cones(task, module, plant):
+    """Theorem 4 needs force closure, not only rank G = 6 (what the task check tests). For the
+    generated G at the grasp's states and the task's normals (R_o n_i): force closure at the
+    demo's mu = 0.8 (linearised cones, 16 edges, inscribed: conservative); not at mu = 0 (three
+    frictionless points cannot resist a couple about the pen's axis), though rank G = 6 there
+    too; the hand_pen grasp is force closure already at mu = 0.01. A grasp
+    with the three contacts on one half of the grip (90, 150 and 210 degrees) also has
+    rank G = 6 but needs mu above a threshold: measured 0.5774 (= tan 30 deg)."""
+    hand_plant, _ = plant
+    for state, _, _ in _consistent_states(task, plant, np.random.default_rng(31), 2):
+        G = module["grasp"](q=state.q, q_dot=state.v)["G"]
+        pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.y)
+        R = hand_plant.od.oMi[1].rotation
+        normals = [R @ n for n in task.grasp.normals]
+        assert np.linalg.matrix_rank(G) == 6
+        assert force_closure(G, normals, MU)
+        assert not force_closure(G, normals, 0.0)
+        assert force_closure(G, normals, 0.01)
+    angles = np.radians([90.0, 150.0, 210.0])
+    contacts = [0.01 * np.array([np.cos(a), np.sin(a), 0.0]) for a in angles]
+    normals = [-c / np.linalg.norm(c) for c in contacts]
+    G = np.hstack([np.vstack([np.eye(3), pin.skew(c)]) for c in contacts])
+    assert np.linalg.matrix_rank(G) == 6
+    threshold = closure_threshold(G, normals)
+    record_error("half grip (90, 150, 210 deg)", "force-closure mu threshold", threshold, 1)
+    assert not force_closure(G, normals, 0.5) and force_closure(G, normals, 0.8)
+    # the in-plane friction the threshold needs lies along a pyramid edge: tan 30 deg exactly
+    assert abs(threshold - np.tan(np.radians(30.0))) < 2e-4
 
 
 def test_erratum_41_42_drop_velocity_product_terms(task, plant):
