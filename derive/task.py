@@ -1,10 +1,11 @@
 """Task files (``tasks/<name>.toml``): which robot, which operational frame, what to generate.
 
 Every key is checked against the tables below (``TOP_KEYS``, ``ROBOT_KEYS``, ``PAYLOAD_KEYS``,
-``SAFETY_KEYS``, ``CODEGEN_KEYS``; the [contact], [surface], [grasp] and [environment] tables
-are their modules' ``KEYS``): an unknown key is an error, so that a typo cannot pass silently.
-Each entry is a ``schema.Key`` (type, unit, default, meaning), from which ``hybridgen schema``
-and docs/tasks.md, the reference of every key, are generated. The smallest task::
+``SAFETY_KEYS``, ``CODEGEN_KEYS``; the [robot.wrist], [contact], [surface], [grasp] and
+[environment] tables are their modules' ``KEYS``): an unknown key is an error, so that a
+typo cannot pass silently. Each entry is a ``schema.Key`` (type, unit, default, meaning), from
+which ``hybridgen schema`` and docs/tasks.md, the reference of every key, are generated. The
+smallest task::
 
     name = "panda"                     # C prefix of every symbol: [a-z][a-z0-9_]*
     [robot]
@@ -38,6 +39,7 @@ from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
 from .schema import REQUIRED, Key
 from .surfaces import SurfaceError, SurfaceSpec, parse_surface
+from .wrist import Wrist, WristError, parse_wrist
 
 NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 # The tables of a task file, key -> Key(type, unit, default, meaning): the parser accepts
@@ -66,6 +68,8 @@ ROBOT_KEYS = {
                           "the nq_j values at which a locked joint is held"),
     "payload": Key("table", "", "none",
                    "a rigid body held by the operational frame: [robot.payload]"),
+    "wrist": Key("table", "", "none", "an end effector on a spring and damper at the "
+                 "operational frame (004 Fig. 3b): [robot.wrist]"),
     "effort_limits": Key("table {joint = number > 0}", "N m, N", "the URDF's",
                          "per joint: overrides the URDF's effort limit (inf: none)"),
     "damping": Key("number >= 0, or table {joint = number}", "N m s/rad, N s/m",
@@ -116,6 +120,7 @@ class Task:
     torque_rate_limit: float | None = None  # N m/s|N/s; None: no rate limit
     gravity_in_torque: bool = True  # False: every torque omits g(q), the robot adds it (libfranka)
     residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
+    wrist: Wrist | None = None  # the end effector on a compliant wrist (004 Fig. 3b)
 
     @property
     def functions_field(self) -> str:
@@ -297,6 +302,12 @@ def load_task(path: str | Path) -> Task:
     except ModelError as exc:
         raise TaskError(f"{path}: robot: {exc}") from exc
     saturation = _saturation(robot_table, robot, path)
+    wrist = None
+    if "wrist" in robot_table:
+        try:
+            wrist = parse_wrist(robot_table["wrist"])
+        except WristError as exc:
+            raise TaskError(f"{path}: {exc}") from exc
     safety = _safety(data, path)
 
     contact = None
@@ -348,6 +359,7 @@ def load_task(path: str | Path) -> Task:
         grasp=grasp,
         environment=environment,
         path=str(path),
+        wrist=wrist,
         **saturation,
         **safety,
     )

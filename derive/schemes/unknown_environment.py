@@ -12,7 +12,12 @@ Generated functions:
 - ``unknown_env_contact``  the contact force and accelerations, Eqs. (9), (10), (12);
 - ``unknown_env_control``  the control law (13) -> f^r and tau, with Phi^r, b^r, T1, S2 and
                            Phi_22^r, so that the closed loop is a1^r = u_m (14) and
-                           f2^c + (Phi_22^r)^-1 a2^r = u_f (15) whatever Phi^e, b^e, b^c are.
+                           f2^c + (Phi_22^r)^-1 a2^r = u_f (15) whatever Phi^e, b^e, b^c are;
+- ``wrist_control``        the same law (13) for the end effector on a compliant wrist (Sec. 4,
+                           Fig. 3b, ``[robot.wrist]``): B^r is that one rigid body, Phi^r the
+                           inverse of its rigid-body inertia, b^r its gravity and
+                           velocity-product acceleration, f^r the wrench through the spring and
+                           damper (which the arm produces: docs/004-dynamic-contact-model.md).
 
 Special-basis coordinates (Table 1): motions a_i = T_i^T a, forces f_i = S_i^T f, F6 -> M6
 maps Phi_ij = T_i^T Phi T_j; back: a = S1 a1 + S2 a2, f = T1 f1 + T2 f2.
@@ -21,12 +26,15 @@ maps Phi_ij = T_i^T Phi T_j; back: a = S1 a1 + S2 a2, f = T1 f1 + T2 f2.
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import casadi as cs
+import numpy as np
 
-from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
+from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE, UNIT_NORM_TOLERANCE
 
+from ..errors import TaskError
 from ..linalg import Cholesky, min_ratio, orthogonality
 from ..ports import Derivation, Derived, Port, Signature
 from ..projections import special_basis
@@ -39,6 +47,7 @@ from ..robot import (
     operational_space,
     torque_command,
 )
+from ..spatial import cross, sx
 from .general_contact import PORT_PIVOT_RATIO, requires_contact
 
 if TYPE_CHECKING:
@@ -202,6 +211,96 @@ def build_unknown_env_control(task: Task) -> Derived:
     return sig.function()
 
 
+PORT_R_E = Port("1", "⁰R_e", "p_world = R p_e + p", "orientation of the end-effector frame E "
+                 "(3 x 3, world axes; E = the operational frame F at the wrist's rest)")
+PORT_V_E = Port("m/s, rad/s", "v^r", "[v; ω] of E", "end-effector twist (6): velocity of E's "
+                "origin and angular velocity, world axes", frame="LOCAL_WORLD_ALIGNED at the "
+                "end-effector frame E, linear first")
+_AT_E = "LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first"
+PORT_ROTATION = Port("1", "", "UNIT_NORM_TOLERANCE - max(max_ij |(R^T R - 1)_ij|, |det R - 1|)",
+                     "R_e is a rotation: the tolerance less its largest departure from "
+                     "R^T R = 1, det R = 1; <= 0 returns STATUS_INVALID_INPUT",
+                     checks=("condition",))
+
+
+def requires_wrist(fn: str) -> Callable[[Task], None]:
+    """The precondition of ``fn``: a [contact] table and a [robot.wrist] table."""
+    def requires(task: Task) -> None:
+        requires_contact(fn)(task)
+        if task.wrist is None:
+            raise TaskError(f"{task.functions_field}: '{fn}' needs a [robot.wrist] table (the "
+                            "end effector on its spring and damper, 004 Fig. 3b)")
+    return requires
+
+
+def rotation_condition(R: cs.SX) -> cs.SX:
+    """The ``rotation`` output: > 0 iff R^T R = 1 and det R = 1 within UNIT_NORM_TOLERANCE."""
+    departure = cs.mmax(cs.fabs(cs.mtimes(R.T, R) - cs.SX.eye(3)))
+    return UNIT_NORM_TOLERANCE - cs.fmax(departure, cs.fabs(cs.det(R) - 1))
+
+
+def build_wrist_control(task: Task) -> Derived:
+    """wrist_control(R_e, v_r, S1, T2, u_m, u_f) -> (f_r, Phi_r, b_r, T1, S2, Phi_22_r,
+    pivot_ratio, orthogonality, rotation): the control law (13) of 004 for the end effector B^r
+    of Fig. 3(b) (Sec. 4), one rigid body of inertia I_E (``[robot.wrist]``, E coordinates):
+
+    Phi^r = X I_E^-1 X^T, X = diag(R_e, R_e) (6 x 6, LWA at E; I_E^-1 a constant),
+    b^r = [g - alpha x c - w x (w x c); alpha], alpha = -I_c^-1 (w x I_c w), c = R_e com,
+    I_c = R_e I_com R_e^T (the acceleration of E's origin at f^r - f^c = 0: gravity and
+    velocity products; Newton-Euler about the com), and
+    f^r = (Phi^r)^-1 (S1 u_m - b^r) + T2 u_f = X I_E X^T (S1 u_m - b^r) + T2 u_f (6, N and
+    N m, LWA at E): the wrench the spring and damper must transmit to E.
+    """
+    free, d = _dims(task)
+    wrist = task.wrist
+    if wrist is None:
+        raise ValueError(f"task '{task.name}' has no [robot.wrist] table")
+    sig = Signature("wrist_control")
+    R = sig.input("R_e", 3, 3, PORT_R_E)
+    v = sig.input("v_r", 6, PORT_V_E)
+    S1 = sig.input("S1", 6, free, PORT_S1)
+    T2 = sig.input("T2", 6, d, PORT_T2)
+    u_m = sig.input("u_m", free, Port(_ON_S1, "u_m", "(13), 004",
+                                      "motion control signal (6-d): commands a1^r",
+                                      frame="coordinates on the columns of S1"))
+    u_f = sig.input("u_f", d, Port(_ON_T2_F, "u_f", "(13), 004",
+                                   "force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r",
+                                   frame="coordinates on the columns of T2"))
+    inertia = wrist.spatial_inertia()
+    I_E = np.asarray(inertia.matrix())
+    X = cs.diagcat(R, R)
+    I_lwa = cs.mtimes(X, cs.mtimes(sx(I_E), X.T))
+    Phi = cs.mtimes(X, cs.mtimes(sx(np.linalg.inv(I_E)), X.T))
+    Phi = (Phi + Phi.T) / 2
+    w = v[3:]
+    c = cs.mtimes(R, sx(np.asarray(wrist.com, dtype=float)))
+    I_c = cs.mtimes(R, cs.mtimes(sx(np.asarray(wrist.inertia, dtype=float)), R.T))
+    I_c_inv = cs.mtimes(R, cs.mtimes(sx(np.linalg.inv(np.asarray(wrist.inertia, dtype=float))),
+                                     R.T))
+    alpha = -cs.mtimes(I_c_inv, cross(w, cs.mtimes(I_c, w)))
+    g = sx(np.asarray(task.robot.model.gravity.linear, dtype=float))
+    b_r = cs.vertcat(g - cross(alpha, c) - cross(w, cross(w, c)), alpha)
+    T1, S2, pivot = special_basis(S1, T2, Phi, cs.mtimes(I_lwa, S1))
+    f_r = cs.mtimes(I_lwa, cs.mtimes(S1, u_m) - b_r) + cs.mtimes(T2, u_f)
+    sig.output("f_r", f_r, Port(_F, "f^r", "(13), 004", "wrench the spring and damper "
+                                "transmit to the end effector E", frame=_AT_E))
+    sig.output("Phi_r", Phi, Port(_PHI, "Φ^r", "(1), 004, Fig. 3b", "inverse of the end "
+                                  "effector's rigid-body inertia, X I_E^-1 X^T", frame=_AT_E))
+    sig.output("b_r", b_r, Port(_A, "b^r", "(1), 004, Fig. 3b", "end effector's acceleration "
+                                "under gravity and velocity products alone", frame=_AT_E))
+    sig.output("T1", T1, PORT_T1)
+    sig.output("S2", S2, PORT_S2)
+    sig.output("Phi_22_r", cs.mtimes(T2.T, cs.mtimes(Phi, T2)),
+               Port("per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a "
+                    "couple), 1/(kg m^2) (two couples)", "Φ_22^r",
+                    "(15), 004", "T2^T Phi^r T2 (d x d)",
+                    frame="coordinates on the columns of T2"))
+    sig.output("pivot_ratio", pivot, PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
+    sig.output("rotation", rotation_condition(R), PORT_ROTATION)
+    return sig.function()
+
+
 DERIVATIONS = (
     Derivation("special_basis", build_special_basis, __name__,
                requires_contact("special_basis")),
@@ -209,4 +308,5 @@ DERIVATIONS = (
                requires_contact("unknown_env_contact")),
     Derivation("unknown_env_control", build_unknown_env_control, __name__,
                requires_contact("unknown_env_control")),
+    Derivation("wrist_control", build_wrist_control, __name__, requires_wrist("wrist_control")),
 )

@@ -7,8 +7,9 @@ y_dot): face-vertex contacts with a fixed or moving environment body (``ContactP
 the tool or the world (``FrameContactPlant``; 000), a dynamic environment whose coordinates s
 give the frame's pose Gamma(s) (``CoupledPlant``, ``DynamicEnvironment``, ``Crank``,
 ``SpringPlate``; 003), a frictionless compliant plane (``PlanePlant``, ``CompliantPlane``;
-002), a constraint surface (``SurfacePlant``, ``Surface``; 001) or a grasped
-object on a plane (``HandPlant``; 001 Sec. 5). ``simulate`` closes a sampled loop on any of
+002), a constraint surface (``SurfacePlant``, ``Surface``; 001), a grasped
+object on a plane (``HandPlant``; 001 Sec. 5) or an end effector on a compliant wrist touching
+an environment body (``WristPlant``; 004 Fig. 3b). ``simulate`` closes a sampled loop on any of
 them with ``rk4_step`` (RK4, torque held over the sample, q on the configuration manifold).
 Imports neither casadi, sympy nor ``hybridgen.derive``: the scenarios hand it numbers and
 callables.
@@ -36,6 +37,7 @@ from .grasp import Grasp, HandDynamics, HandPlant, object_model
 from .integrator import Controller, State, System, Trajectory, rk4_step, simulate
 from .robot import RobotPlant
 from .surface import Surface, SurfaceDynamics, SurfacePlant
+from .wrist import EndEffector, WristPlant, rest_state, wrist_model
 
 __all__ = [
     "CompliantPlane",
@@ -46,6 +48,7 @@ __all__ = [
     "CoupledPlant",
     "Crank",
     "DynamicEnvironment",
+    "EndEffector",
     "Environment",
     "FrameContactPlant",
     "Grasp",
@@ -62,9 +65,12 @@ __all__ = [
     "Trajectory",
     "TranslatingEnvironment",
     "Vertex",
+    "WristPlant",
     "measured_wrench",
     "object_inertia",
     "object_model",
+    "rest_state",
     "rk4_step",
     "simulate",
+    "wrist_model",
 ]
