@@ -213,6 +213,28 @@ def _complement(basis: str, other: str) -> Callable[[dict, np.random.Generator],
     return recipe
 
 
+def _rotation(port: str) -> Callable[[dict, np.random.Generator], dict]:
+    """``port`` replaced by a random rotation matrix (QR of a Gaussian, det +1: the
+    ``rotation`` condition of wrist_control)."""
+    def recipe(values: dict, rng: np.random.Generator) -> dict:
+        Q, R = np.linalg.qr(rng.standard_normal((3, 3)))
+        Q = Q * np.sign(np.diag(R))
+        if np.linalg.det(Q) < 0:
+            Q[:, 0] = -Q[:, 0]
+        return {**values, port: Q.reshape(np.shape(values[port]))}
+    return recipe
+
+
+def _all(*recipes: Callable[[dict, np.random.Generator], dict]
+         ) -> Callable[[dict, np.random.Generator], dict]:
+    """The recipes applied in turn."""
+    def recipe(values: dict, rng: np.random.Generator) -> dict:
+        for r in recipes:
+            values = r(values, rng)
+        return values
+    return recipe
+
+
 def _stable_force_gains(values: dict, rng: np.random.Generator) -> dict:
     """k_p in [0, 0.5]: inside the force loop's region -1 < k_p < 1 - k_i dt / 2 (its
     ``stability`` condition) for every k_i in [0, 1] and dt in DT_RANGE."""
@@ -230,6 +252,7 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
                      "decoupled_control"), _complement("N", "T")),
     **dict.fromkeys(("special_basis", "unknown_env_contact", "unknown_env_control"),
                     _complement("S1", "T2")),
+    "wrist_control": _all(_complement("S1", "T2"), _rotation("R_e")),
     "force_loop": _stable_force_gains,
     "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
     "cole_control": _pushing,

@@ -27,6 +27,7 @@ UNKNOWN = {
     "": 'typo = 1\n' + ROBOT,
     "robot": ROBOT + "typo = 1\n",
     "robot.payload": ROBOT + "[robot.payload]\ntypo = 1\n",
+    "robot.wrist": ROBOT + "[robot.wrist]\ntypo = 1\n",
     "contact": ROBOT + "[contact]\ntypo = 1\n",
     "surface": ROBOT + "[surface]\ntypo = 1\n",
     "grasp": ROBOT + "[grasp]\ntypo = 1\n",

@@ -400,6 +400,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "special_basis": _repeated_column("S1"),
     "unknown_env_contact": _repeated_column("S1"),
     "unknown_env_control": _repeated_column("S1"),
+    "wrist_control": _repeated_column("S1"),
     "cole_control": _zero_configuration,
     # the tool's x axis vertical: pitch = pi/2, the roll-pitch-yaw rate map singular
     "surface_coordinates": lambda values: {**values, "q": np.array(

@@ -203,7 +203,8 @@ def push_scenario(
     plate. u_m commands the tangential acceleration a1^r (PD on the pose, in S1 coordinates),
     u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus
     integral action on the measured contact force). Logged: tangential tracking error, contact
-    force, plate motion, the residuals of (14) and (15), the plant's state (q, v, y, y_dot) and
+    force, plate motion, the residuals of (14) and (15), the controlled force
+    f2^c + (Phi22^r)^-1 a2^r (``combined``), the plant's state (q, v, y, y_dot) and
     held torque, the desired pose, velocity and acceleration and the force integral."""
     vertices = vertices_of(task)
     contact = task.contact
@@ -252,6 +253,7 @@ def push_scenario(
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(out["T1"].T @ e),
                 orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
+                combined=combined[0],
                 motion_residual=relative(a1, u_m),
                 force_residual=relative(combined, u_f), **_plant_record(x, out["tau"]),
                 p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d, integral=integral)

@@ -1,0 +1,214 @@
+"""Paper 004, Fig. 3(b): the push on an unknown plate by an end effector on a compliant wrist.
+
+``wrist_push_scenario`` is ``push_scenario`` (Fig. 3a) with the robot body B^r of Eq. (1) being
+the end effector E on its spring and damper (``WristPlant``, task ``panda_wrist_push``): the
+generated ``wrist_control`` evaluates the law (13) with Phi^r = E's inverse rigid-body inertia
+and b^r = E's gravity and velocity-product acceleration, and gives the wrench f^r_cmd that the
+spring and damper must transmit to E. The arm produces it (the inner loop, the arm's own
+control, 1 kHz like the outer one):
+
+1. the deflection xi_d with -Jlog6(exp xi_d)^T K xi_d = f^r_cmd (E axes; the static spring,
+   three fixed-point steps from -K^-1 f^r_cmd), hence the flange pose F_d = E exp(xi_d)^-1;
+2. a flange acceleration a_F = a_ff + k_v,i (v_F,d - v_F) + k_p,i e_F, with v_F,d and a_ff E's
+   twist and acceleration (the latter one sample old: an accelerometer on E) carried rigidly to
+   F_d, e_F = [p_F,d - p_F; log3(R_F,d R_F^T)];
+3. tau = J^T Lambda (a_F - Jdot qdot + J M^-1 h) - J^T f_F + (1 - J^T Jbar^T)(-5 qdot) from the
+   generated ``dynamics`` at the flange, f_F the wrench the sensor pushes on the flange (so
+   that the flange's acceleration is a_F whatever the wrist does).
+
+The end effector then feels the realised f^r (the sensor's reading), not f^r_cmd; the realised
+control signals are u_m* = T1^T (Phi^r f^r + b^r) and u_f* = S2^T f^r + (Phi22^r)^-1 T2^T b^r
+(the inverse of (13)), and (14), (15) hold with them exactly: a1^r = u_m*,
+f2^c + (Phi22^r)^-1 a2^r = u_f*. Logged: those residuals (that of (14) relative to the larger
+of the terms that cancel in u_m*, T1^T Phi^r f^r and T1^T b^r, gravity's included), the inner
+loop's |f^r - f^r_cmd|, |u_m* - u_m|, |u_f* - u_f|, the controlled quantities and the plant's
+state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from ...derive.task import Task
+from ..core import GeneratedModule
+from ..simulation import State, TranslatingEnvironment, WristPlant, rest_state, simulate
+from .common import Log, pose_error, reference_configuration, relative
+from .contact import vertices_of
+from .plots import pyplot, save_figure
+
+INNER_KP, INNER_KD = 4.0e4, 4.0e2  # 1/s^2, 1/s: the flange servo (200 rad/s, critically damped)
+
+
+def deflection_for(w: np.ndarray, K: np.ndarray, steps: int = 3) -> np.ndarray:
+    """xi with -Jlog6(exp xi)^T K xi = w (6, E axes): the spring's deflection that transmits
+    the wrench w to E at rest (fixed point from -K^-1 w; Jlog6 = 1 + O(|xi|))."""
+    xi = -np.linalg.solve(K, w)
+    for _ in range(steps):
+        J = pin.Jlog6(pin.exp6(xi))
+        xi = -np.linalg.solve(K, np.linalg.solve(J.T, w))
+    return xi
+
+
+def _basis(n: np.ndarray, position: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """T2 = [n; p x n] (6 x 1: the vertex's normal force, LWA at E, p = R position) and S1 (6 x
+    5), an orthonormal basis of null(T2^T)."""
+    p = R @ position
+    T2 = np.concatenate([n, np.cross(p, n)])[:, None]
+    U = np.linalg.svd(T2)[0]
+    return U[:, 1:], T2
+
+
+def wrist_push_scenario(
+    module: GeneratedModule,
+    task: Task,
+    environment: TranslatingEnvironment,
+    duration: float = 1.5,
+    dt: float = 1e-3,
+    kp: float = 400.0,
+    kd: float = 40.0,
+    force_gain: float = 2.0,
+    u_f_target: Callable[[float], float] = lambda t: 15.0,
+    inner_kp: float = INNER_KP,
+    inner_kd: float = INNER_KD,
+    q0: np.ndarray | None = None,
+) -> Log:
+    """Run 004's push with the end effector of ``task``'s [robot.wrist] on the plate
+    ``environment`` (unknown to the controller): E slides +-5 cm at 3 rad/s with its
+    orientation held, u_m = T1^T (a_d + kd (v_d - v^r) + kp e) in S1 coordinates,
+    u_f = u_f_target(t) + force_gain * integral of (u_f_target - alpha) (the previous sample's
+    contact force), f^r_cmd from the generated ``wrist_control``, the arm's inner loop of the
+    module docstring (gains ``inner_kp``, ``inner_kd``). Starts at rest at q0 (default the
+    robot's ``reference_configuration``) with the wrist deflected to transmit the first
+    sample's f^r_cmd."""
+    robot, wrist, contact = task.robot, task.wrist, task.contact
+    if wrist is None:
+        raise ValueError(f"task '{task.name}' has no [robot.wrist] table")
+    assert contact is not None and contact.normals is not None and contact.positions is not None
+    normal, position = np.asarray(contact.normals[0]), np.asarray(contact.positions[0])
+    K, D = wrist.K, wrist.D
+    nv = robot.nv
+    q_arm = reference_configuration(robot.model, robot.frame_id) if q0 is None else q0
+    # the first sample's command at rest, E = F: the deflection that transmits it
+    oMf0 = pin.SE3(module["dynamics"](q=q_arm, q_dot=np.zeros(nv))["oMf"])
+    S1, T2 = _basis(normal, position, oMf0.rotation)
+    f0 = module["wrist_control"](R_e=oMf0.rotation, v_r=np.zeros(6), S1=S1, T2=T2,
+                                 u_m=np.zeros(5), u_f=np.array([u_f_target(0.0)]))["f_r"]
+    R0 = oMf0.rotation
+    xi0 = deflection_for(np.concatenate([R0.T @ f0[:3], R0.T @ f0[3:]]), K)
+    rest = rest_state(q_arm, environment.dim)
+    state0 = State(np.concatenate([q_arm, pin.SE3ToXYZQUAT(pin.exp6(xi0))]), rest.v, rest.y,
+                   rest.y_dot)
+    plant = WristPlant(robot.model, robot.frame, wrist.spatial_inertia(), K, D,
+                       vertices_of(task), state0, environment)
+    oMe0 = plant.end_effector(state0).oMe
+    slide = np.cross(normal, [0.0, 1.0, 0.0])
+    slide /= np.linalg.norm(slide)
+    amp, w = 0.05, 3.0
+    log = Log()
+    integral = 0.0
+    last: dict[str, np.ndarray] = {}
+    zeros3 = np.zeros(3)
+
+    def controller(t: float, x: State) -> np.ndarray:
+        nonlocal integral
+        q, v = x.q[:robot.nq], x.v[:nv]
+        ee = plant.end_effector(x)  # encoders, the wrist's sensor and E's pose
+        R_e = ee.oMe.rotation
+        S1, T2 = _basis(normal, position, R_e)
+        sn, cn = np.sin(w * t), np.cos(w * t)
+        p_d = oMe0.translation + slide * amp * sn
+        v_d = np.concatenate([slide * amp * w * cn, zeros3])
+        a_d = np.concatenate([-slide * amp * w * w * sn, zeros3])
+        e = pose_error(p_d, oMe0.rotation, ee.oMe.homogeneous)
+        a_cmd = a_d + kd * (v_d - ee.v) + kp * e
+        probe = module["wrist_control"](R_e=R_e, v_r=ee.v, S1=S1, T2=T2, u_m=np.zeros(5),
+                                        u_f=np.zeros(1))
+        T1 = probe["T1"]
+        u_m = T1.T @ a_cmd
+        f_d = u_f_target(t)
+        if "alpha" in last:
+            integral += dt * (f_d - float(last["alpha"][0]))
+        u_f = np.array([f_d + force_gain * integral])
+        law = module["wrist_control"](R_e=R_e, v_r=ee.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f)
+        f_cmd, Phi, b_r = law["f_r"], law["Phi_r"], law["b_r"]
+        S2 = law["S2"].reshape(6, -1)
+        Phi22 = np.reshape(law["Phi_22_r"], (1, 1))
+        # inner loop: the arm servoes the flange to the pose that makes the spring transmit f_cmd
+        xi_d = deflection_for(np.concatenate([R_e.T @ f_cmd[:3], R_e.T @ f_cmd[3:]]), K)
+        oMF_d = ee.oMe * pin.exp6(xi_d).inverse()
+        r = oMF_d.translation - ee.oMe.translation
+        omega = ee.v[3:]
+        v_Fd = np.concatenate([ee.v[:3] + np.cross(omega, r), omega])
+        # E's acceleration: a1^r = u_m along S1 (14), the last sample's a2^r along S2
+        a_e = S1 @ u_m + S2 @ (T2.T @ last.get("a_r", np.zeros(6)))
+        a_ff = np.concatenate([a_e[:3] + np.cross(a_e[3:], r)
+                               + np.cross(omega, np.cross(omega, r)), a_e[3:]])
+        arm = module["dynamics"](q=q, q_dot=v)
+        M, h, J = arm["M"], arm["h"], arm["J"]
+        e_F = pose_error(oMF_d.translation, oMF_d.rotation, arm["oMf"])
+        a_F = a_ff + inner_kd * (v_Fd - J @ v) + inner_kp * e_F
+        M_inv_JT = np.linalg.solve(M, J.T)
+        Lambda = np.linalg.inv(J @ M_inv_JT)
+        J_bar = M_inv_JT @ Lambda
+        tau0 = -5.0 * v
+        tau_arm = (J.T @ (Lambda @ (a_F - arm["J_dot_q_dot"] + J @ np.linalg.solve(M, h))
+                          - ee.f_flange) + tau0 - J.T @ (J_bar.T @ tau0))
+        tau = np.concatenate([tau_arm, np.zeros(6)])
+        dyn = plant.solve(t, x, tau, stabilize=False)
+        last["alpha"], last["a_r"] = dyn.alpha, dyn.frame_acceleration
+        # (14), (15) with the realised f^r (the inverse of (13)) and with the commanded one
+        a_r, f_r = dyn.frame_acceleration, ee.f_r
+        u_m_real = T1.T @ (Phi @ f_r + b_r)
+        u_f_real = S2.T @ f_r + np.linalg.solve(Phi22, T2.T @ b_r)
+        a1, a2, f2_c = T1.T @ a_r, T2.T @ a_r, S2.T @ dyn.f_c
+        combined = f2_c + np.linalg.solve(Phi22, a2)
+        log.add(t=t, alpha=dyn.alpha[0], s=x.y[0], u_f=u_f[0], u_m=u_m, combined=combined[0],
+                motion_channel_error=np.linalg.norm(T1.T @ e), pose_error=np.linalg.norm(e[:3]),
+                orientation_error=np.linalg.norm(e[3:]),
+                motion_residual=float(np.linalg.norm(a1 - u_m_real)) / max(
+                    float(np.linalg.norm(T1.T @ Phi @ f_r)), float(np.linalg.norm(T1.T @ b_r))),
+                force_residual=relative(combined, u_f_real),
+                inner_force_error=np.linalg.norm(f_r - f_cmd),
+                inner_motion_error=np.linalg.norm(u_m_real - u_m),
+                inner_combined_error=abs(float(u_f_real[0] - u_f[0])),
+                deflection=np.linalg.norm(plant.deflection(x)[:3]), f_r=f_r, f_r_cmd=f_cmd,
+                q=x.q.copy(), v=x.v.copy(), y=x.y.copy(), y_dot=x.y_dot.copy(), tau=tau,
+                integral=integral)
+        return tau
+
+    simulate(plant, controller, state0, dt, duration)
+    return log
+
+
+def plot_wrist_push(rigid: dict[str, Log], wrist: dict[str, Log], path: str | Path) -> Path:
+    """004 Fig. 3(a) against Fig. 3(b) on the same plates: contact force, the controlled force
+    f2^c + (Phi22^r)^-1 a2^r of (15), the motion channel |T1^T e| of (14), and the compliant
+    wrist's inner-loop error |f^r - f^r_cmd|."""
+    plt = pyplot()
+    fig, axes = plt.subplots(4, 1, figsize=(8, 11), sharex=True)
+    for robot, logs, style in (("rigid, Fig. 3a", rigid, "-"), ("wrist, Fig. 3b", wrist, "--")):
+        for plate, log in logs.items():
+            t, label = log["t"], f"{robot}: {plate}"
+            axes[0].plot(t, log["alpha"], style, lw=1.1, label=label)
+            axes[1].semilogy(t, np.abs(log["combined"] - log["u_f"]) + 1e-16, style, lw=1.1,
+                             label=label)
+            axes[2].semilogy(t, log["motion_channel_error"] + 1e-12, style, lw=1.1, label=label)
+            if "inner_force_error" in log.rows:
+                axes[3].semilogy(t, log["inner_force_error"] + 1e-12, style, lw=1.1, label=label)
+    axes[0].set_title("004: push on plates the controller does not model, rigid robot and "
+                      "compliant wrist")
+    axes[0].set_ylabel("contact force α [N]")
+    axes[1].set_ylabel("|f₂ᶜ + (Φ₂₂ʳ)⁻¹a₂ʳ − u_f| [N]")
+    axes[2].set_ylabel("motion channel |T1ᵀ e|")
+    axes[3].set_ylabel("wrist |fʳ − fʳ_cmd| [N, N m]")
+    axes[3].set_xlabel("t [s]")
+    for ax in axes:
+        ax.legend(loc="upper right", fontsize=7)
+    return save_figure(fig, path)
+
+
+__all__ = ["INNER_KD", "INNER_KP", "deflection_for", "plot_wrist_push", "wrist_push_scenario"]
