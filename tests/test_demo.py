@@ -15,9 +15,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 PLOTS = {"panda_computed_torque.png", "ur5_computed_torque.png", "panda_rod_000.png",
-         "panda_push_004.png", "cole_001.png", "hand_001.png", "crank_003.png",
-         "plate_003.png", "plane_003.png", "tracking_002.png", "regulation_002.png",
-         "adaptive_002.png", "gains_002.png", "contact_loss_002.png"}
+         "panda_push_004.png", "panda_wrist_push_004.png", "cole_001.png", "hand_001.png",
+         "crank_003.png", "plate_003.png", "plane_003.png", "tracking_002.png",
+         "regulation_002.png", "adaptive_002.png", "gains_002.png", "contact_loss_002.png"}
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)
 W = 10.0  # k_p = 100 = w^2, k_v = 20 = 2 w for every demo
 NUMBER = r"([-+0-9.e]+)"
@@ -126,6 +126,19 @@ def test_contact_demos_keep_the_papers_identities(demo):
     for case in ("light soft plate", "heavy stiff shaken plate"):
         r14, r15 = figures(stdout, f"panda_push ({case})", r"residuals \(14\) #, \(15\) #")
         assert max(r14, r15) <= 1e-9, case
+
+
+def test_wrist_demo_keeps_14_15_and_the_controlled_force(demo):
+    """004 Fig. 3(b): (14), (15) with the realised f^r at every sample to 1e-11, and the
+    controlled force f2^c + (Phi22^r)^-1 a2^r within 1e-3 N of u_f after 0.6 s on both plates
+    (tests/test_wrist.py measures the same runs)."""
+    _, stdout = demo
+    for case in ("light soft plate", "heavy stiff shaken plate"):
+        prefix = f"004 Fig. 3b, panda_wrist_push ({case}"
+        r14, r15 = figures(stdout, prefix, r"residuals \(14\) #, \(15\) #")
+        assert max(r14, r15) <= 1e-11, case
+        (gap,) = figures(stdout, prefix, r"u_f\| # N")
+        assert gap < 1e-3, case
 
 
 def test_hand_keeps_its_friction_margin(demo):

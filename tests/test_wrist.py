@@ -16,7 +16,7 @@ from hybridgen.derive.task import TaskError, load_task
 from hybridgen.runtime import InputError, load
 from hybridgen.runtime.scenarios.common import reference_configuration
 from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
-from hybridgen.runtime.scenarios.wrist import wrist_push_scenario
+from hybridgen.runtime.scenarios.wrist import PLATES, wrist_push_scenario
 from hybridgen.runtime.simulation import State, TranslatingEnvironment, WristPlant, rest_state
 from hybridgen.runtime.simulation.wrist import END_EFFECTOR_FRAME
 
@@ -218,11 +218,6 @@ def test_wrist_plant_conserves_energy_without_damping(wrist):
 # --- closed loop: Fig. 3(a) against Fig. 3(b) on plates the controller does not model ----------
 
 
-PLATES = {
-    "light soft plate": TranslatingEnvironment(1.0, 2000.0, 60.0, [0.0, 0.0, -1.0]),
-    "heavy stiff shaken plate": TranslatingEnvironment(
-        5.0, 20000.0, 300.0, [0.0, 0.0, -1.0], force=lambda t: 20.0 * np.sin(8.0 * t)),
-}
 DURATION, SETTLED = 1.2, 0.6  # s: each run, and the start of the compared window
 U_F = 15.0  # N: u_f held (no outer force loop), so both plates get the same command
 

@@ -231,9 +231,9 @@ def _schema(args: argparse.Namespace) -> int:
 
 # The tasks the demonstrations load from the repository (tasks/<name>.toml and generated/<name>/;
 # the parallel ones from the checkout holding the package, runtime/scenarios/parallel_generated)
-DEMO_TASKS = ("panda", "ur5", "panda_rod", "panda_push", "cartesian3_peg", "ur5_sphere",
-              "ur5_figure8", "hand_pen", "ur5_crank", "ur5_spring_plate", "panda_rigid_plane",
-              "panda_plane", "ur5_parallel", "panda_parallel")
+DEMO_TASKS = ("panda", "ur5", "panda_rod", "panda_push", "panda_wrist_push", "cartesian3_peg",
+              "ur5_sphere", "ur5_figure8", "hand_pen", "ur5_crank", "ur5_spring_plate",
+              "panda_rigid_plane", "panda_plane", "ur5_parallel", "panda_parallel")
 
 
 def _demo_root(root: Path) -> Path:
@@ -440,7 +440,8 @@ def _surface_demos(root: Path, out: Path) -> None:
 
 
 def _contact_demos(root: Path, out: Path) -> None:
-    """Papers 000 (the rod of Fig. 1) and 004 (pushing on an unknown plate)."""
+    """Papers 000 (the rod of Fig. 1) and 004 (pushing on an unknown plate, with the rigid
+    robot of Fig. 3(a) and the compliant wrist of Fig. 3(b))."""
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
     from hybridgen.runtime.scenarios.contact import push_scenario, rod_scenario
@@ -481,6 +482,9 @@ def _contact_demos(root: Path, out: Path) -> None:
               f"{log['motion_channel_error'][late].max():.1e}; |alpha - 15 N| "
               f"{np.abs(log['alpha'][late] - 15.0).max():.2f} N")
     print(f"panda_push -> {path}")
+    from hybridgen.runtime.scenarios import wrist
+
+    wrist.demo(root, out)  # 004 Fig. 3(b) against Fig. 3(a)
 
 
 def _simulate(args: argparse.Namespace) -> int:

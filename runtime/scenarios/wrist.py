@@ -191,14 +191,14 @@ def plot_wrist_push(rigid: dict[str, Log], wrist: dict[str, Log], path: str | Pa
     plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(8, 11), sharex=True)
     for robot, logs, style in (("rigid, Fig. 3a", rigid, "-"), ("wrist, Fig. 3b", wrist, "--")):
-        for plate, log in logs.items():
-            t, label = log["t"], f"{robot}: {plate}"
-            axes[0].plot(t, log["alpha"], style, lw=1.1, label=label)
-            axes[1].semilogy(t, np.abs(log["combined"] - log["u_f"]) + 1e-16, style, lw=1.1,
-                             label=label)
-            axes[2].semilogy(t, log["motion_channel_error"] + 1e-12, style, lw=1.1, label=label)
+        for i, (plate, log) in enumerate(logs.items()):
+            t, kw = log["t"], {"color": f"C{i}", "ls": style, "lw": 1.1,
+                               "label": f"{robot}: {plate}"}
+            axes[0].plot(t, log["alpha"], **kw)
+            axes[1].semilogy(t, np.abs(log["combined"] - log["u_f"]) + 1e-16, **kw)
+            axes[2].semilogy(t, log["motion_channel_error"] + 1e-12, **kw)
             if "inner_force_error" in log.rows:
-                axes[3].semilogy(t, log["inner_force_error"] + 1e-12, style, lw=1.1, label=label)
+                axes[3].semilogy(t, log["inner_force_error"] + 1e-12, **kw)
     axes[0].set_title("004: push on plates the controller does not model, rigid robot and "
                       "compliant wrist")
     axes[0].set_ylabel("contact force α [N]")
@@ -211,4 +211,54 @@ def plot_wrist_push(rigid: dict[str, Log], wrist: dict[str, Log], path: str | Pa
     return save_figure(fig, path)
 
 
-__all__ = ["INNER_KD", "INNER_KP", "deflection_for", "plot_wrist_push", "wrist_push_scenario"]
+PLATES = {
+    "light soft plate": TranslatingEnvironment(1.0, 2000.0, 60.0, [0.0, 0.0, -1.0]),
+    "heavy stiff shaken plate": TranslatingEnvironment(
+        5.0, 20000.0, 300.0, [0.0, 0.0, -1.0], force=lambda t: 20.0 * np.sin(8.0 * t)),
+}
+"""The two plates of 004's push (docs/004-dynamic-contact-model.md)."""
+
+
+def demo(root: Path, out: Path, duration: float = 1.2, settled: float = 0.6) -> Path:
+    """``make demo``'s Fig. 3(a) against Fig. 3(b): panda_push and panda_wrist_push on both
+    plates with u_f = 15 N held (no outer force loop); prints, per robot and plate, the
+    residuals of (14), (15) and after ``settled`` s the controlled force's distance from u_f,
+    the motion channel, the inner loop's |f^r - f^r_cmd| and the contact force's swing;
+    writes panda_wrist_push_004.png."""
+    from ...derive.task import load_task
+    from ..core import load
+    from .contact import push_scenario
+
+    rigid_task = load_task(root / "tasks" / "panda_push.toml")
+    rigid_module = load(root / "generated" / "panda_push")
+    task = load_task(root / "tasks" / "panda_wrist_push.toml")
+    module = load(root / "generated" / "panda_wrist_push")
+    rigid = {name: push_scenario(rigid_module, rigid_task, plate, duration=duration,
+                                 force_gain=0.0) for name, plate in PLATES.items()}
+    wrist = {name: wrist_push_scenario(module, task, plate, duration=duration, force_gain=0.0)
+             for name, plate in PLATES.items()}
+    for robot, logs in (("004 Fig. 3a, panda_push", rigid),
+                        ("004 Fig. 3b, panda_wrist_push", wrist)):
+        for name, log in logs.items():
+            late = log["t"] >= settled
+            inner = (f"; |f^r - f^r_cmd| {log['inner_force_error'][late].max():.1e}"
+                     if "inner_force_error" in log.rows else "")
+            print(f"{robot} ({name}, u_f = 15 N held): residuals (14) "
+                  f"{log['motion_residual'].max():.1e}, (15) {log['force_residual'].max():.1e};"
+                  f" after {settled} s |f2c + Phi22^-1 a2 - u_f| "
+                  f"{np.abs(log['combined'] - log['u_f'])[late].max():.1e} N, motion channel "
+                  f"{log['motion_channel_error'][late].max():.1e}{inner}; swing of alpha "
+                  f"{np.ptp(log['alpha'][late]):.2e} N")
+        a, b = logs.values()
+        late = a["t"] >= settled
+        print(f"{robot} (light - shaken, after {settled} s): controlled force "
+              f"{np.abs(a['combined'] - b['combined'])[late].max():.1e} N, motion channel "
+              f"{np.abs(a['motion_channel_error'] - b['motion_channel_error'])[late].max():.1e}"
+              f", plate motion {np.abs(a['s'] - b['s']).max() * 1e3:.1f} mm")
+    path = plot_wrist_push(rigid, wrist, out / "panda_wrist_push_004.png")
+    print(f"panda_wrist_push -> {path}")
+    return path
+
+
+__all__ = ["INNER_KD", "INNER_KP", "PLATES", "deflection_for", "demo", "plot_wrist_push",
+           "wrist_push_scenario"]
