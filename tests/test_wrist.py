@@ -130,7 +130,7 @@ def test_wrist_control_refuses_a_matrix_that_is_no_rotation(wrist, R):
 def _plant(task, environment, damping=None, vertices=True):
     robot, w = task.robot, task.wrist
     q0 = reference_configuration(robot.model, robot.frame_id)
-    x0 = rest_state(q0, environment.dim if environment else 0)
+    x0 = rest_state(robot.model, q0, environment.dim if environment else 0)
     D = w.D if damping is None else damping
     return WristPlant(robot.model, robot.frame, w.spatial_inertia(), w.K, D,
                       vertices_of(task) if vertices else [], x0, environment), x0

@@ -99,7 +99,7 @@ def wrist_push_scenario(
                                  u_m=np.zeros(5), u_f=np.array([u_f_target(0.0)]))["f_r"]
     R0 = oMf0.rotation
     xi0 = deflection_for(np.concatenate([R0.T @ f0[:3], R0.T @ f0[3:]]), K)
-    rest = rest_state(q_arm, environment.dim)
+    rest = rest_state(robot.model, q_arm, environment.dim)
     state0 = State(np.concatenate([q_arm, pin.SE3ToXYZQUAT(pin.exp6(xi0))]), rest.v, rest.y,
                    rest.y_dot)
     plant = WristPlant(robot.model, robot.frame, wrist.spatial_inertia(), K, D,

@@ -47,11 +47,11 @@ def wrist_model(arm: pin.Model, flange: str, inertia: pin.Inertia) -> pin.Model:
     return model
 
 
-def rest_state(q_arm: np.ndarray, ne: int = 0) -> State:
-    """At rest with the arm at ``q_arm``, the wrist at xi = 0 and the environment's ``ne``
-    coordinates at 0: the state layout of ``WristPlant``."""
+def rest_state(arm: pin.Model, q_arm: np.ndarray, ne: int = 0) -> State:
+    """At rest with the arm (model ``arm``) at ``q_arm``, the wrist at xi = 0 and the
+    environment's ``ne`` coordinates at 0: the state layout of ``WristPlant``."""
     q = np.concatenate([np.asarray(q_arm, dtype=float), pin.SE3ToXYZQUAT(pin.SE3.Identity())])
-    return State(q, np.zeros(len(q) - 1), np.zeros(ne), np.zeros(ne))
+    return State(q, np.zeros(arm.nv + 6), np.zeros(ne), np.zeros(ne))
 
 
 @dataclass(frozen=True)
