@@ -87,7 +87,10 @@ def wrist_push_scenario(
     robot, wrist, contact = task.robot, task.wrist, task.contact
     if wrist is None:
         raise ValueError(f"task '{task.name}' has no [robot.wrist] table")
-    assert contact is not None and contact.normals is not None and contact.positions is not None
+    if contact is None or contact.normals is None or contact.positions is None \
+            or len(contact.normals) != 1:
+        raise ValueError(f"task '{task.name}': the wrist push needs one face-vertex contact "
+                         "([contact] vertices with one entry)")
     normal, position = np.asarray(contact.normals[0]), np.asarray(contact.positions[0])
     K, D = wrist.K, wrist.D
     nv = robot.nv
@@ -96,7 +99,7 @@ def wrist_push_scenario(
     oMf0 = pin.SE3(module["dynamics"](q=q_arm, q_dot=np.zeros(nv))["oMf"])
     S1, T2 = _basis(normal, position, oMf0.rotation)
     f0 = module["wrist_control"](R_e=oMf0.rotation, v_r=np.zeros(6), S1=S1, T2=T2,
-                                 u_m=np.zeros(5), u_f=np.array([u_f_target(0.0)]))["f_r"]
+                                 u_m=np.zeros(S1.shape[1]), u_f=np.array([u_f_target(0.0)]))["f_r"]
     R0 = oMf0.rotation
     xi0 = deflection_for(np.concatenate([R0.T @ f0[:3], R0.T @ f0[3:]]), K)
     rest = rest_state(robot.model, q_arm, environment.dim)
@@ -125,8 +128,8 @@ def wrist_push_scenario(
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros3])
         e = pose_error(p_d, oMe0.rotation, ee.oMe.homogeneous)
         a_cmd = a_d + kd * (v_d - ee.v) + kp * e
-        probe = module["wrist_control"](R_e=R_e, v_r=ee.v, S1=S1, T2=T2, u_m=np.zeros(5),
-                                        u_f=np.zeros(1))
+        probe = module["wrist_control"](R_e=R_e, v_r=ee.v, S1=S1, T2=T2,
+                                        u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1))
         T1 = probe["T1"]
         u_m = T1.T @ a_cmd
         f_d = u_f_target(t)
