@@ -41,6 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hybridgen import sweep_cli
+
 
 class UsageError(Exception):
     """A user error the CLI reports as one line on stderr, exit status 2."""
@@ -564,6 +566,7 @@ def main(argv: list[str] | None = None) -> int:
     sim.add_argument("--dt", type=float, default=1e-3, help="sample time [s] (default 0.001)")
     sim.add_argument("--generated", default="generated",
                      help="parent folder of the generated code (default: generated)")
+    sweep_cli.add_parser(sub)
     args = parser.parse_args(argv)
     # A warning (a <mimic> ignored on a fixed joint, ...) is one line, not a source excerpt.
     previous = warnings.formatwarning
@@ -577,6 +580,8 @@ def main(argv: list[str] | None = None) -> int:
             return _demo(args)
         if args.command == "simulate":
             return _simulate(args)
+        if args.command == "sweep":
+            return sweep_cli.command(args)
         return 2  # pragma: no cover - argparse rejects unknown commands
     finally:
         warnings.formatwarning = previous

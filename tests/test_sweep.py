@@ -1,0 +1,174 @@
+"""hybridgen.runtime.scenarios.sweep and ``hybridgen sweep``: Monte-Carlo closed loops through
+Dask. Bounded: a few runs of 0.3-0.5 s, one worker (threads for the API, one worker process for
+the CLI)."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridgen.__main__ import main
+from hybridgen.runtime.scenarios.sweep import (
+    PARAMETERS,
+    SweepError,
+    SweepSpec,
+    load_spec,
+    run_sweep,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+GENERATED = ROOT / "generated"
+
+
+def spec_file(tmp_path: Path, task: str, function: str, body: str, samples: int = 4,
+              duration: float = 0.5) -> Path:
+    path = tmp_path / "sweep.toml"
+    path.write_text(f'task = "{ROOT / "tasks" / task}"\nfunction = "{function}"\n'
+                    f"samples = {samples}\nseed = 3\nduration = {duration}\n{body}")
+    return path
+
+
+@pytest.fixture(scope="module")
+def payload_sweep(tmp_path_factory):
+    """Computed torque on the Panda with an unmodelled payload of 0-2 kg, 6 runs of 1.5 s (the
+    late window t > 0.9 s: (1 + w t) e^{-w t} 0.1 rad = 1.2e-4 rad with the exact model)."""
+    path = spec_file(tmp_path_factory.mktemp("sweep"), "panda.toml", "inverse_dynamics",
+                     "[parameters]\npayload_mass = { uniform = [0.0, 2.0] }\n", samples=6,
+                     duration=1.5)
+    spec = load_spec(path)
+    return spec, run_sweep(spec, GENERATED, processes=False)
+
+
+def test_table_has_one_row_per_sample_with_every_column(payload_sweep, tmp_path):
+    spec, result = payload_sweep
+    assert [r["sample"] for r in result.rows] == list(range(6))
+    assert all(set(r) == set(result.columns) for r in result.rows)
+    drawn = [s["parameters"]["payload_mass"] for s in spec.draw(7)]
+    assert [r["payload_mass"] for r in result.rows] == drawn
+    assert all(r["omega"] == PARAMETERS["inverse_dynamics"]["omega"].default
+               for r in result.rows)
+    paths = result.write(tmp_path)
+    with paths["csv"].open() as handle:
+        table = list(csv.DictReader(handle))
+    assert len(table) == 6 and list(table[0]) == result.columns
+    saved = json.loads(paths["json"].read_text())
+    assert saved["outcomes"] == result.outcomes() and len(saved["rows"]) == 6
+    assert sum(b["runs"] for b in saved["bins"]["payload_mass"]) == 6
+    assert paths["png"].stat().st_size > 20_000
+    assert "payload_mass [kg] (uniform(0, 2))" in result.summary()
+
+
+def test_payload_really_changes_the_outcome(payload_sweep):
+    """The unmodelled payload acts on the plant only: the late joint error grows with its mass
+    (strictly, in the order of the drawn masses), from below the tolerance (exact model) to
+    above it."""
+    spec, result = payload_sweep
+    rows = sorted(result.rows, key=lambda r: r["payload_mass"])
+    errors = [r["joint_error"] for r in rows]
+    assert all(b > a for a, b in zip(errors, errors[1:], strict=False))
+    assert errors[-1] > 3 * errors[0] and errors[-1] > spec.tolerances["joint_error"]
+    assert {r["outcome"] for r in rows} <= {"converged", "not_converged"}
+    nominal = run_sweep(SweepSpec(spec.task, "inverse_dynamics", samples=1, duration=1.5),
+                        GENERATED, processes=False)
+    assert nominal.rows[0]["outcome"] == "converged"
+    assert nominal.rows[0]["joint_error"] < errors[0]
+
+
+def test_same_seed_same_table_other_seed_other_draws(payload_sweep):
+    spec, result = payload_sweep
+    again = run_sweep(spec, GENERATED, processes=False)
+
+    def measured(rows):
+        return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+
+    assert measured(again.rows) == measured(result.rows)
+    reseeded = SweepSpec(spec.task, spec.function, spec.samples, seed=4,
+                         parameters=spec.parameters)
+    assert reseeded.draw(7) != spec.draw(7) and spec.draw(7) == spec.draw(7)
+
+
+def test_plate_changes_the_run_not_the_identities(tmp_path):
+    """004 on the Panda: two plates (stiffness drawn over two decades) give different contact
+    forces, while the closed loop (14), (15) holds on both to rounding (the paper's claim); an
+    unmodelled payload breaks it."""
+    body = ("[parameters]\nplate_stiffness = { loguniform = [500.0, 50000.0] }\n"
+            "plate_mass = { uniform = [0.5, 5.0] }\n")
+    result = run_sweep(load_spec(spec_file(tmp_path, "panda_push.toml", "unknown_env_control",
+                                           body, samples=2, duration=0.3)),
+                       GENERATED, processes=False)
+    a, b = result.rows
+    assert abs(a["plate_stiffness"] - b["plate_stiffness"]) > 1000.0
+    assert abs(a["force_error"] - b["force_error"]) > 1e-3
+    assert max(a["identity_residual"], b["identity_residual"]) < 1e-8
+    loaded = run_sweep(load_spec(spec_file(tmp_path, "panda_push.toml", "unknown_env_control",
+                                           "[parameters]\npayload_mass = 0.3\n", samples=1,
+                                           duration=0.3)), GENERATED, processes=False)
+    assert loaded.rows[0]["identity_residual"] > 1e-3
+    assert loaded.rows[0]["outcome"] == "not_converged"
+    assert "identity_residual" in loaded.rows[0]["detail"]
+
+
+def test_a_refusal_is_measured_not_raised(tmp_path):
+    """omega = 2000 rad/s is unstable at dt = 1 ms: the state diverges until the generated
+    inverse_dynamics refuses a non-finite q; the run is 'refused', the campaign goes on."""
+    result = run_sweep(load_spec(spec_file(tmp_path, "panda.toml", "inverse_dynamics",
+                                           "[parameters]\nomega = 2000.0\n", samples=1)),
+                       GENERATED, processes=False)
+    (row,) = result.rows
+    assert row["outcome"] == "refused" and "not finite" in row["detail"]
+    assert np.isnan(row["joint_error"])
+    assert result.outcomes()["refused"] == 1
+
+
+@pytest.mark.parametrize(("body", "named"), [
+    ("[parameters]\nplate_stifness = 1.0\n", "plate_stifness"),
+    ("[parameters]\nk_p = { gaussian = [1.0, 2.0] }\n", "gaussian"),
+    ("[parameters]\nk_p = { uniform = [5.0, 1.0] }\n", "parameters.k_p.uniform"),
+    ("[parameters]\nk_p = { loguniform = [0.0, 1.0] }\n", "parameters.k_p.loguniform"),
+    ("[parameters]\nk_p = { uniform = [1.0] }\n", "parameters.k_p.uniform"),
+    ("[parameters]\nk_p = \"fast\"\n", "parameters.k_p"),
+    ("[criteria]\njoint_error = 1e-3\n", "criteria.joint_error"),
+    ("[criteria]\nforce_error = -1.0\n", "criteria.force_error"),
+    ("workers = 3\n", "workers"),
+])
+def test_bad_spec_names_the_key(tmp_path, body, named):
+    path = spec_file(tmp_path, "panda_push.toml", "unknown_env_control", body)
+    with pytest.raises(SweepError, match=named.replace(".", r"\.")):
+        load_spec(path)
+
+
+def test_bad_draws_and_functions_are_named(tmp_path):
+    spec = load_spec(spec_file(tmp_path, "panda_push.toml", "unknown_env_control",
+                               "[parameters]\nk_p = { normal = [10.0, 50.0] }\n"))
+    with pytest.raises(SweepError, match=r"parameters\.k_p: normal\(10, 50\) gives -"):
+        spec.draw(7)
+    with pytest.raises(SweepError, match="'hand_control' cannot be swept"):
+        load_spec(spec_file(tmp_path, "hand_pen.toml", "hand_control", ""))
+    with pytest.raises(SweepError, match="does not generate 'decoupled_control'"):
+        run_sweep(load_spec(spec_file(tmp_path, "panda_push.toml", "decoupled_control", "")),
+                  GENERATED, processes=False)
+
+
+def test_cli_runs_a_local_cluster_and_reports_errors(tmp_path, capsys):
+    """``hybridgen sweep`` end to end on a LocalCluster of one worker process: exit 0, the
+    summary, the table and the plot; a misspelt parameter: exit 2, one line naming it."""
+    path = spec_file(tmp_path, "panda.toml", "inverse_dynamics",
+                     "[parameters]\ninitial_error = { uniform = [0.05, 0.2] }\n", samples=3,
+                     duration=0.3)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--generated", str(GENERATED),
+                 "--no-progress", "--samples", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "2 runs of 0.3 s" in printed and "runs/s" in printed
+    table = list(csv.DictReader((out / "panda_inverse_dynamics_sweep.csv").open()))
+    assert len(table) == 2 and table[0]["initial_error"] != table[1]["initial_error"]
+    assert (out / "panda_inverse_dynamics_sweep.png").is_file()
+    path.write_text(path.read_text().replace("initial_error", "initial_eror"))
+    assert main(["sweep", str(path), "--out", str(out), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "unknown parameter 'initial_eror'" in err[0]
+    assert "initial_error" in err[0]  # the known ones are listed
