@@ -83,7 +83,7 @@ def test_same_seed_same_table_other_seed_other_draws(payload_sweep):
     again = run_sweep(spec, GENERATED, processes=False)
 
     def measured(rows):
-        return [{k: v for k, v in r.items() if k != "seconds"} for r in rows]
+        return [{k: v for k, v in r.items() if k not in ("seconds", "cpu_seconds")} for r in rows]
 
     assert measured(again.rows) == measured(result.rows)
     reseeded = SweepSpec(spec.task, spec.function, spec.samples, seed=4,
@@ -94,7 +94,7 @@ def test_same_seed_same_table_other_seed_other_draws(payload_sweep):
 def test_plate_changes_the_run_not_the_identities(tmp_path):
     """004 on the Panda: two plates (stiffness drawn over two decades) give different contact
     forces, while the closed loop (14), (15) holds on both to rounding (the paper's claim); an
-    unmodelled payload breaks it."""
+    unmodelled payload breaks it, which a [criteria] tolerance on the residual then reports."""
     body = ("[parameters]\nplate_stiffness = { loguniform = [500.0, 50000.0] }\n"
             "plate_mass = { uniform = [0.5, 5.0] }\n")
     result = run_sweep(load_spec(spec_file(tmp_path, "panda_push.toml", "unknown_env_control",
@@ -105,7 +105,8 @@ def test_plate_changes_the_run_not_the_identities(tmp_path):
     assert abs(a["force_error"] - b["force_error"]) > 1e-3
     assert max(a["identity_residual"], b["identity_residual"]) < 1e-8
     loaded = run_sweep(load_spec(spec_file(tmp_path, "panda_push.toml", "unknown_env_control",
-                                           "[parameters]\npayload_mass = 0.3\n", samples=1,
+                                           "[parameters]\npayload_mass = 0.3\n"
+                                           "[criteria]\nidentity_residual = 1e-6\n", samples=1,
                                            duration=0.3)), GENERATED, processes=False)
     assert loaded.rows[0]["identity_residual"] > 1e-3
     assert loaded.rows[0]["outcome"] == "not_converged"

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import math
 import threading
 import time
@@ -128,12 +129,14 @@ LATE = 0.6
 @dataclass(frozen=True)
 class Scenario:
     title: str
-    metrics: dict[str, tuple[str, float, str]]  # name -> (unit, default tolerance, meaning)
+    # name -> (unit, default tolerance, meaning); a None tolerance: measured and reported, a
+    # criterion only where the spec's [criteria] sets one
+    metrics: dict[str, tuple[str, float | None, str]]
     needs: str  # what the task must provide
 
     @property
     def tolerances(self) -> dict[str, float]:
-        return {name: tol for name, (_, tol, _) in self.metrics.items()}
+        return {name: tol for name, (_, tol, _) in self.metrics.items() if tol is not None}
 
     @property
     def units(self) -> dict[str, str]:
@@ -147,7 +150,7 @@ SCENARIOS = {
         {"motion_error": ("m, rad", 1e-3, "max |T1^T e| (the controlled motion channel) over "
                           "the late samples"),
          "force_error": _FORCE,
-         "identity_residual": ("-", 1e-6, "max relative residual of (14) a1 = u_m and (15) "
+         "identity_residual": ("-", None, "max relative residual of (14) a1 = u_m and (15) "
                                "f2 + Phi22^-1 a2 = u_f on the plant, whole run")},
         "one face-vertex contact ([contact] vertices), like tasks/panda_push.toml"),
     "decoupled_control": Scenario(
@@ -155,7 +158,7 @@ SCENARIOS = {
         "with the force loop of Fig. 5",
         {"position_error": ("m", 1e-3, "max |p_d - p| over the late samples"),
          "force_error": _FORCE,
-         "identity_residual": ("-", 1e-6, "max relative residual of (24) and (25) on the "
+         "identity_residual": ("-", None, "max relative residual of (24) and (25) on the "
                                "plant, whole run")},
         "two face-vertex contacts and [robot.payload] (the rod), like tasks/panda_rod.toml"),
     "inverse_dynamics": Scenario(
@@ -245,10 +248,10 @@ class SweepSpec:
                 raise SweepError(f"parameters.{name}: unknown parameter '{name}' for "
                                  f"{self.function} (known: {', '.join(known)})")
         for name, value in self.criteria.items():
-            if name not in SCENARIOS[self.function].tolerances:
+            if name not in SCENARIOS[self.function].metrics:
                 raise SweepError(f"criteria.{name}: unknown criterion '{name}' for "
                                  f"{self.function} (known: "
-                                 f"{', '.join(SCENARIOS[self.function].tolerances)})")
+                                 f"{', '.join(SCENARIOS[self.function].metrics)})")
             if not (math.isfinite(value) and value > 0):
                 raise SweepError(f"criteria.{name}: a positive tolerance, got {value}")
         for key in ("samples", "bins"):
@@ -469,13 +472,14 @@ RUNS: dict[str, Callable[[Task, Any, Job], dict[str, float]]] = {
 def run_job(job: Job) -> dict[str, Any]:
     """One closed loop (in a worker): the table row of sample ``job.sample``: its parameters,
     ``outcome`` (one of OUTCOMES), the measured errors (NaN where the run did not finish),
-    ``contact_lost``, ``degraded`` (ticks with a positive status), ``detail`` and ``seconds``
-    (wall time of the run)."""
-    start = time.perf_counter()
+    ``contact_lost``, ``degraded`` (ticks with a positive status), ``detail``, ``seconds``
+    (wall time of the run) and ``cpu_seconds`` (the worker thread's CPU time: their ratio is
+    the share of a core the run got)."""
+    start, cpu = time.perf_counter(), time.thread_time()
     task, module = _loaded(job.task, job.generated)
     monitored = _Monitored(module)
     row: dict[str, Any] = {"sample": job.sample, **job.parameters}
-    metrics = dict.fromkeys(SCENARIOS[job.function].tolerances, math.nan)
+    metrics = dict.fromkeys(SCENARIOS[job.function].metrics, math.nan)
     detail, contact_lost = "", False
     try:
         measured = RUNS[job.function](task, cast(Any, monitored), job)
@@ -501,7 +505,7 @@ def run_job(job: Job) -> dict[str, Any]:
                degraded=int(sum(monitored.degraded.values())),
                detail="; ".join(filter(None, [detail, *(
                    f"{k} x{n}" for k, n in sorted(monitored.degraded.items()))])),
-               seconds=time.perf_counter() - start)
+               seconds=time.perf_counter() - start, cpu_seconds=time.thread_time() - cpu)
     return row
 
 
@@ -522,13 +526,29 @@ class SweepResult:
     @property
     def columns(self) -> list[str]:
         return ["sample", *PARAMETERS[self.spec.function],
-                *SCENARIOS[self.spec.function].tolerances, "outcome", "contact_lost",
-                "degraded", "detail", "seconds"]
+                *SCENARIOS[self.spec.function].metrics, "outcome", "contact_lost",
+                "degraded", "detail", "seconds", "cpu_seconds"]
 
     @property
     def throughput(self) -> float:
         """Runs per second of wall time (worker start-up excluded, first loads included)."""
         return len(self.rows) / self.wall
+
+    @property
+    def run_seconds(self) -> float:
+        """Mean wall time of a run inside its worker (s)."""
+        return float(np.mean([r["seconds"] for r in self.rows]))
+
+    @property
+    def cpu_seconds(self) -> float:
+        """Mean CPU time of a run (s): its cost without the machine's other load."""
+        return float(np.mean([r["cpu_seconds"] for r in self.rows]))
+
+    @property
+    def busy(self) -> float:
+        """Sum of the runs' wall times over wall x workers: 1 when Dask keeps every worker busy
+        (its scheduling overhead and the first loads lower it)."""
+        return sum(r["seconds"] for r in self.rows) / (self.wall * self.workers)
 
     def outcomes(self) -> dict[str, int]:
         counts = Counter(r["outcome"] for r in self.rows)
@@ -538,7 +558,7 @@ class SweepResult:
         """Per swept parameter, ``spec.bins`` equal-width bins over the drawn range (in log for a
         ``loguniform`` one): the range,
         the count, the success rate (converged / runs) and each error's median and maximum."""
-        metrics = list(SCENARIOS[self.spec.function].tolerances)
+        metrics = list(SCENARIOS[self.spec.function].metrics)
         table: dict[str, list[dict[str, Any]]] = {}
         for name in self.spec.swept:
             values = np.array([r[name] for r in self.rows])
@@ -575,8 +595,10 @@ class SweepResult:
                  f"{spec.seed}) in {self.wall:.1f} s on {self.workers} worker(s): "
                  f"{self.throughput:.2f} runs/s",
                  f"  outcomes: {counts}; tolerances (t > {LATE:g} duration): " + ", ".join(
-                     f"{m} <= {v:g} {scenario.units[m]}" for m, v in spec.tolerances.items())]
-        metrics = list(scenario.tolerances)
+                     f"{m} <= {v:g} {scenario.units[m]}" for m, v in spec.tolerances.items()),
+                 f"  per run: {self.run_seconds:.2f} s wall, {self.cpu_seconds:.2f} s CPU "
+                 f"(mean); busy {100 * self.busy:.0f}% of wall x workers"]
+        metrics = list(scenario.metrics)
         for name, entries in self.bins().items():
             unit = PARAMETERS[spec.function][name].unit
             lines.append(f"  {name} [{unit}] ({spec.parameters[name].text()}): runs, success, "
@@ -598,7 +620,8 @@ class SweepResult:
                 "units": {n: p.unit for n, p in PARAMETERS[spec.function].items()}
                 | SCENARIOS[spec.function].units,
                 "tolerances": spec.tolerances, "workers": self.workers, "wall": self.wall,
-                "throughput": self.throughput, "outcomes": self.outcomes(),
+                "throughput": self.throughput, "run_seconds": self.run_seconds,
+                "cpu_seconds": self.cpu_seconds, "busy": self.busy, "outcomes": self.outcomes(),
                 "bins": self.bins(), "rows": self.rows}
 
     def write(self, out: str | Path) -> dict[str, Path]:
@@ -636,7 +659,7 @@ def _client(workers: int, scheduler: str | None, processes: bool) -> tuple[Any, 
     if scheduler:
         return Client(scheduler), None
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=processes,
-                           dashboard_address=None)
+                           dashboard_address=None, silence_logs=logging.ERROR)
     return Client(cluster), cluster
 
 
@@ -689,7 +712,7 @@ def plot_sweep(result: SweepResult, path: str | Path) -> Path:
     spec = result.spec
     scenario = SCENARIOS[spec.function]
     names = spec.swept or [next(iter(PARAMETERS[spec.function]))]
-    metrics = list(scenario.tolerances)
+    metrics = list(scenario.metrics)
     fig, axes = plt.subplots(len(metrics) + 1, len(names), squeeze=False,
                              figsize=(max(4.0 * len(names), 7.0), 2.8 * (len(metrics) + 1)))
     bins = result.bins()
@@ -705,8 +728,9 @@ def plot_sweep(result: SweepResult, path: str | Path) -> Path:
                     shown = np.where(np.isfinite(y[pick]), y[pick], np.nan)
                     ax.semilogy(x[pick], np.maximum(shown, 1e-16), "o", ms=4, color=colour,
                                 label=f"{outcome} ({int(pick.sum())})")
-            ax.axhline(spec.tolerances[m], ls="--", color="grey", lw=1,
-                       label=f"tolerance {spec.tolerances[m]:g} {scenario.units[m]}")
+            if m in spec.tolerances:
+                ax.axhline(spec.tolerances[m], ls="--", color="grey", lw=1,
+                           label=f"tolerance {spec.tolerances[m]:g} {scenario.units[m]}")
             ax.set_ylabel(f"{m} [{scenario.units[m]}]")
             if result._logarithmic(name):
                 ax.set_xscale("log")
@@ -750,5 +774,6 @@ def parameters_text(function: str | None = None) -> str:
             lines.append(f"  {p:18s} [{spec.unit}] default {spec.default:g} ({spec.kind}): "
                          f"{spec.meaning}")
         for m, (unit, tol, meaning) in scenario.metrics.items():
-            lines.append(f"  criterion {m:18s} [{unit}] default {tol:g}: {meaning}")
+            default = "none (reported)" if tol is None else f"{tol:g}"
+            lines.append(f"  criterion {m:18s} [{unit}] default {default}: {meaning}")
     return "\n".join(lines) + "\n"
