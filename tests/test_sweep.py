@@ -17,6 +17,7 @@ from hybridgen.runtime.scenarios.sweep import (
     SweepError,
     SweepSpec,
     load_spec,
+    parameters_markdown,
     run_sweep,
 )
 
@@ -173,3 +174,12 @@ def test_cli_runs_a_local_cluster_and_reports_errors(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unknown parameter 'initial_eror'" in err[0]
     assert "initial_error" in err[0]  # the known ones are listed
+
+
+def test_docs_list_the_parameters_the_code_has():
+    """docs/sweeps.md's tables are ``parameters_markdown()`` verbatim, and every example spec
+    loads."""
+    assert parameters_markdown() in (ROOT / "docs" / "sweeps.md").read_text()
+    for path in sorted((ROOT / "examples" / "sweep").glob("*.toml")):
+        spec = load_spec(path)
+        assert (ROOT / spec.task).is_file() and spec.swept, path

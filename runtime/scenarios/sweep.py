@@ -707,7 +707,8 @@ COLOURS = {"converged": "tab:green", "not_converged": "tab:red", "refused": "bla
 
 def plot_sweep(result: SweepResult, path: str | Path) -> Path:
     """Per swept parameter (columns): each error against the parameter (log y, one marker per
-    run, coloured by outcome, the tolerance dashed), and the success rate per bin."""
+    run, coloured by outcome, a cross at the top for a run that measured none, the tolerance
+    dashed), and the success rate per bin."""
     plt = pyplot()
     spec = result.spec
     scenario = SCENARIOS[spec.function]
@@ -722,12 +723,17 @@ def plot_sweep(result: SweepResult, path: str | Path) -> Path:
         for i, m in enumerate(metrics):
             ax = axes[i, j]
             y = np.array([r[m] for r in result.rows])
+            ax.set_yscale("log")
             for outcome, colour in COLOURS.items():
                 pick = np.array([r["outcome"] == outcome for r in result.rows])
-                if pick.any():
-                    shown = np.where(np.isfinite(y[pick]), y[pick], np.nan)
-                    ax.semilogy(x[pick], np.maximum(shown, 1e-16), "o", ms=4, color=colour,
-                                label=f"{outcome} ({int(pick.sum())})")
+                measured = pick & np.isfinite(y)
+                if measured.any():
+                    ax.plot(x[measured], np.maximum(y[measured], 1e-16), "o", ms=4,
+                            color=colour, label=f"{outcome} ({int(pick.sum())})")
+                if (pick & ~measured).any():  # no error measured: a cross at the top edge
+                    ax.plot(x[pick & ~measured], np.full(int((pick & ~measured).sum()), 0.97),
+                            "x", ms=6, color=colour, transform=ax.get_xaxis_transform(),
+                            label=f"{outcome} ({int(pick.sum())}), x: no error measured")
             if m in spec.tolerances:
                 ax.axhline(spec.tolerances[m], ls="--", color="grey", lw=1,
                            label=f"tolerance {spec.tolerances[m]:g} {scenario.units[m]}")
@@ -777,3 +783,19 @@ def parameters_text(function: str | None = None) -> str:
             default = "none (reported)" if tol is None else f"{tol:g}"
             lines.append(f"  criterion {m:18s} [{unit}] default {default}: {meaning}")
     return "\n".join(lines) + "\n"
+
+
+def parameters_markdown() -> str:
+    """``parameters_text`` as the Markdown tables of docs/sweeps.md (a test keeps them equal)."""
+    lines = []
+    for name, scenario in SCENARIOS.items():
+        lines += [f"**`{name}`**: {scenario.title}; task: {scenario.needs}.", "",
+                  "| parameter | unit | default | kind | what it changes |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| `{p}` | {spec.unit} | {spec.default:g} | {spec.kind} | {spec.meaning} |"
+                  for p, spec in PARAMETERS[name].items()]
+        lines += ["", "| measured | unit | default tolerance | what |", "|---|---|---|---|"]
+        lines += [f"| `{m}` | {unit} | {'none (reported)' if tol is None else f'{tol:g}'} | "
+                  f"{meaning} |" for m, (unit, tol, meaning) in scenario.metrics.items()]
+        lines.append("")
+    return "\n".join(lines)
