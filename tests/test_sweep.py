@@ -183,3 +183,23 @@ def test_docs_list_the_parameters_the_code_has():
     for path in sorted((ROOT / "examples" / "sweep").glob("*.toml")):
         spec = load_spec(path)
         assert (ROOT / spec.task).is_file() and spec.swept, path
+
+
+def test_scheduler_address_runs_on_that_cluster(tmp_path, capsys):
+    """``--scheduler ADDRESS``: the runs go to the cluster already running there (two
+    single-threaded workers here, in-process), whose size the summary reports; the cluster is
+    the caller's and stays up."""
+    from distributed import Client, LocalCluster
+
+    path = spec_file(tmp_path, "panda.toml", "inverse_dynamics",
+                     "[parameters]\nomega = { uniform = [20.0, 40.0] }\n", samples=4,
+                     duration=0.3)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None) as cluster:
+        assert main(["sweep", str(path), "--scheduler", cluster.scheduler_address, "--out",
+                     str(tmp_path / "out"), "--generated", str(GENERATED),
+                     "--no-progress"]) == 0
+        with Client(cluster.scheduler_address) as client:
+            assert len(client.scheduler_info()["workers"]) == 2
+    printed = capsys.readouterr().out
+    assert "4 runs of 0.3 s" in printed and "on 2 worker(s)" in printed
