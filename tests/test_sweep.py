@@ -90,6 +90,8 @@ def test_same_seed_same_table_other_seed_other_draws(payload_sweep):
     reseeded = SweepSpec(spec.task, spec.function, spec.samples, seed=4,
                          parameters=spec.parameters)
     assert reseeded.draw(7) != spec.draw(7) and spec.draw(7) == spec.draw(7)
+    longer = SweepSpec(spec.task, spec.function, 9, seed=spec.seed, parameters=spec.parameters)
+    assert longer.draw(7)[:6] == spec.draw(7)  # a longer campaign extends this one
 
 
 def test_plate_changes_the_run_not_the_identities(tmp_path):

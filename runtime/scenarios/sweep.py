@@ -272,23 +272,26 @@ class SweepSpec:
 
     def draw(self, nv: int) -> list[dict[str, Any]]:
         """``samples`` parameter sets (every parameter of the function, defaults where not
-        given) and, per sample, the unit direction of ``q0_offset`` (nv), from ``seed``. A
-        drawn value below a parameter's minimum is a SweepError naming it."""
-        rng = np.random.default_rng(self.seed)
-        values = {}
+        given) and, per sample, the unit direction of ``q0_offset`` (nv). Sample i is drawn
+        from its own stream ``default_rng([seed, i])``, so it does not depend on ``samples``:
+        a longer campaign with the same seed extends a shorter one. A drawn value below a
+        parameter's minimum is a SweepError naming it."""
+        dists = {name: self.parameters.get(name, Distribution("constant", (spec.default,)))
+                 for name, spec in PARAMETERS[self.function].items()}
+        samples = []
+        for i in range(self.samples):
+            rng = np.random.default_rng([self.seed, i])
+            values = {name: float(dist.draw(rng, 1)[0]) for name, dist in dists.items()}
+            direction = rng.standard_normal(nv)
+            samples.append({"sample": i, "parameters": values,
+                            "direction": (direction / np.linalg.norm(direction)).tolist()})
         for name, spec in PARAMETERS[self.function].items():
-            dist = self.parameters.get(name, Distribution("constant", (spec.default,)))
-            drawn = dist.draw(rng, self.samples)
-            low = drawn.min()
+            low = min(s["parameters"][name] for s in samples)
             if low < spec.minimum or (spec.strict and low <= spec.minimum):
                 bound = ">" if spec.strict else ">="
-                raise SweepError(f"parameters.{name}: {dist.text()} gives {low:g} {spec.unit}; "
-                                 f"it must be {bound} {spec.minimum:g}")
-            values[name] = drawn
-        directions = rng.standard_normal((self.samples, nv))
-        directions /= np.linalg.norm(directions, axis=1, keepdims=True)
-        return [{"sample": i, "parameters": {n: float(v[i]) for n, v in values.items()},
-                 "direction": directions[i].tolist()} for i in range(self.samples)]
+                raise SweepError(f"parameters.{name}: {dists[name].text()} gives {low:g} "
+                                 f"{spec.unit}; it must be {bound} {spec.minimum:g}")
+        return samples
 
 
 _SPEC_KEYS = {"task", "function", "samples", "seed", "duration", "dt", "bins", "parameters",
