@@ -155,6 +155,10 @@ def test_bad_draws_and_functions_are_named(tmp_path):
     with pytest.raises(SweepError, match="does not generate 'decoupled_control'"):
         run_sweep(load_spec(spec_file(tmp_path, "panda_push.toml", "decoupled_control", "")),
                   GENERATED, processes=False)
+    with pytest.raises(SweepError, match="decoupled_control sweeps need two face-vertex "
+                       "contacts and \\[robot.payload\\].*'panda_plane' has not"):
+        run_sweep(load_spec(spec_file(tmp_path, "panda_plane.toml", "decoupled_control", "")),
+                  GENERATED, processes=False)
 
 
 def test_cli_runs_a_local_cluster_and_reports_errors(tmp_path, capsys):

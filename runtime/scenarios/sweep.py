@@ -420,12 +420,26 @@ def _late(t: np.ndarray, duration: float) -> np.ndarray:
     return np.asarray(t) > LATE * duration
 
 
+def check_scenario(task: Task, function: str) -> None:
+    """SweepError unless ``task`` generates ``function`` and has what its scenario needs."""
+    if function not in task.functions:
+        raise SweepError(f"function: task '{task.name}' does not generate '{function}' "
+                         f"(it has: {', '.join(task.functions)})")
+    contact, vertices = task.contact, {"unknown_env_control": 1, "decoupled_control": 2}
+    if function in vertices and (
+            contact is None or contact.normals is None
+            or len(contact.normals) != vertices[function]
+            or (function == "decoupled_control" and task.robot.payload is None)):
+        raise SweepError(f"function: {function} sweeps need {SCENARIOS[function].needs}; task "
+                         f"'{task.name}' has not")
+
+
 def _run_push(task: Task, module: Any, job: Job) -> dict[str, float]:
+    """004's push (``push_scenario``) on a plate of the sample's mass, spring and damper, moving
+    along the contact normal; errors per ``SCENARIOS['unknown_env_control']``."""
     p = job.parameters
     contact = task.contact
-    if contact is None or contact.normals is None or len(contact.normals) != 1:
-        raise SweepError(f"task '{task.name}': unknown_env_control sweeps need "
-                         f"{SCENARIOS['unknown_env_control'].needs}")
+    assert contact is not None and contact.normals is not None
     plate = TranslatingEnvironment(p["plate_mass"], p["plate_stiffness"], p["plate_damping"],
                                    -np.asarray(contact.normals[0]))
     log = push_scenario(module, _plant_task(task, p), plate, duration=job.duration, dt=job.dt,
@@ -440,12 +454,9 @@ def _run_push(task: Task, module: Any, job: Job) -> dict[str, float]:
 
 
 def _run_rod(task: Task, module: Any, job: Job) -> dict[str, float]:
+    """000's rod (``rod_scenario``, Fig. 1) with the faces on a fixture of the sample's mass,
+    spring and damper (Eq. (14)'s Phi_e, b_e given to the controller)."""
     p = job.parameters
-    contact = task.contact
-    if (contact is None or contact.normals is None or len(contact.normals) != 2
-            or task.robot.payload is None):
-        raise SweepError(f"task '{task.name}': decoupled_control sweeps run 000's rod "
-                         f"scenario and need {SCENARIOS['decoupled_control'].needs}")
     fixture = TranslatingEnvironment(p["fixture_mass"], p["fixture_stiffness"],
                                      p["fixture_damping"], [1.0, 0.0, 0.3])
     log = rod_scenario(module, _plant_task(task, p), fixture, duration=job.duration, dt=job.dt,
@@ -459,6 +470,7 @@ def _run_rod(task: Task, module: Any, job: Job) -> dict[str, float]:
 
 
 def _run_tracking(task: Task, module: Any, job: Job) -> dict[str, float]:
+    """Computed torque (``computed_torque``) on the plant model of the sample's errors."""
     p = job.parameters
     plant = RobotPlant(plant_model(task, p["payload_mass"], p["mass_scale"]))
     demo = computed_torque(module, plant, omega=p["omega"], dt=job.dt, duration=job.duration,
@@ -499,8 +511,6 @@ def run_job(job: Job) -> dict[str, Any]:
             detail = ", ".join(k for k, tol in job.tolerances.items() if metrics[k] > tol)
     except (StatusError, InputError) as exc:  # a generated function refused: the run stops
         outcome, detail = "refused", str(exc).splitlines()[0]
-    except SweepError:
-        raise
     except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:  # the plant failed
         outcome, detail = "failed", f"{type(exc).__name__}: {str(exc).splitlines()[0]}"
     row.update(metrics)
@@ -678,9 +688,7 @@ def run_sweep(spec: SweepSpec, generated: str | Path = "generated", workers: int
     task_path = spec.task.resolve()
     task = load_task(task_path)
     folder = (Path(generated) / task.name).resolve()
-    if spec.function not in task.functions:
-        raise SweepError(f"function: task '{task.name}' does not generate '{spec.function}' "
-                         f"(it has: {', '.join(task.functions)})")
+    check_scenario(task, spec.function)
     if not (folder / "manifest.json").is_file():
         raise SweepError(f"no generated code in {folder}; run `hybridgen codegen {spec.task}`")
     tolerances = spec.tolerances
