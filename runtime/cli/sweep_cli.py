@@ -66,7 +66,8 @@ def command(args: argparse.Namespace) -> int:
     except (SweepError, TaskError) as exc:
         print(f"hybridgen sweep: error: {exc}", file=sys.stderr)
         return 2
+    paths = result.write(out)  # before printing: a closed stdout must not lose the table
     print(result.summary())
-    for kind, path in result.write(out).items():
+    for kind, path in paths.items():
         print(f"  {kind}: {path}")
     return 0
