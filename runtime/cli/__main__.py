@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hybridgen import sweep_cli
+
 
 class UsageError(Exception):
     """A user error the CLI reports as one line on stderr, exit status 2."""
@@ -576,6 +578,7 @@ def main(argv: list[str] | None = None) -> int:
     from hybridgen import view
 
     view.add_parser(sub)
+    sweep_cli.add_parser(sub)
     args = parser.parse_args(argv)
     # A warning (a <mimic> ignored on a fixed joint, ...) is one line, not a source excerpt.
     previous = warnings.formatwarning
@@ -591,6 +594,8 @@ def main(argv: list[str] | None = None) -> int:
             return _simulate(args)
         if args.command == "view":
             return view.main(args)
+        if args.command == "sweep":
+            return sweep_cli.command(args)
         return 2  # pragma: no cover - argparse rejects unknown commands
     finally:
         warnings.formatwarning = previous
