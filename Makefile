@@ -15,12 +15,14 @@ $(STAMP): pyproject.toml
 	touch $@
 
 # Generate every task into generated/<name>/ (stale folders of removed tasks are deleted),
-# then build and run the embedding example against the result.
+# rewrite the docs' tables that quote the manifests (derive/docs_tables.py), then build and run
+# the embedding example against the result.
 codegen: $(STAMP)
 	rm -rf generated.tmp generated.old
 	$(PY) -m hybridgen codegen tasks/*.toml --out generated.tmp
 	if [ -d generated ]; then mv generated generated.old; fi
 	mv generated.tmp generated && rm -rf generated.old
+	$(PY) -m hybridgen.derive.docs_tables
 	$(MAKE) -C examples/embed run
 
 test: $(STAMP)
