@@ -1,12 +1,13 @@
 """`make demo` end to end: every demonstration runs on the generated code, writes its plot, and
 the figures it prints agree with the decay each scheme predicts, to bounds derived here from
-the 1 kHz zero-order hold (not tuned to a run)."""
+the 1 kHz zero-order hold (not tuned to a run); every plot explains itself (the paper, units,
+legends), checked on its matplotlib Figure."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +25,24 @@ NUMBER = r"([-+0-9.e]+)"
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
+def demo_run(tmp_path_factory):
+    """`hybridgen demo --out OUT --root ROOT` in this process: the folder, what it printed and
+    the Figure of every plot it wrote (plots.recorded_figures), by file name."""
+    from hybridgen.__main__ import main
+    from hybridgen.runtime.scenarios.plots import recorded_figures
+
     out = tmp_path_factory.mktemp("demo")
-    proc = subprocess.run([sys.executable, "-m", "hybridgen", "demo", "--out", str(out),
-                           "--root", str(ROOT)], capture_output=True, text=True, check=False,
-                          timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    return out, proc.stdout
+    stdout = io.StringIO()
+    with recorded_figures() as figs, contextlib.redirect_stdout(stdout):
+        status = main(["demo", "--out", str(out), "--root", str(ROOT)])
+    assert status == 0, stdout.getvalue()
+    return out, stdout.getvalue(), {path.name: fig for path, fig in figs.items()}
+
+
+@pytest.fixture(scope="module")
+def demo(demo_run):
+    out, stdout, _ = demo_run
+    return out, stdout
 
 
 def figures(stdout: str, prefix: str, pattern: str) -> list[float]:
@@ -44,6 +56,80 @@ def test_demo_writes_every_plot(demo):
     out, stdout = demo
     assert {p.name for p in out.iterdir()} == PLOTS
     assert all((out / name).stat().st_size > 10_000 for name in PLOTS)
+
+
+# How a figure cites its paper (docs/references.md): "paper 000 (Featherstone, ... 1999)".
+CITATION = re.compile(r"paper 00[0-4] \([A-Z][^()]* (19|20)\d\d\)")
+UNIT = re.compile(r"\[[^\]]+\]")
+
+
+def _host(ax, fig):
+    """The axes ``ax`` is a twin of (same place, shared x), or ``ax`` itself."""
+    for other in fig.axes:
+        if other is not ax and other.get_position().bounds == ax.get_position().bounds:
+            return other if other.get_title() or other.get_legend() else ax
+    return ax
+
+
+def _problems(name: str, fig) -> list[str]:
+    """What a reader of ``fig`` would miss: the suptitle naming the paper (author, year) and
+    a claim, x and y labels with a unit in brackets, a legend where there are several lines
+    (on a twin axes: its host's legend, which lists both), the legend naming every line."""
+    problems = []
+    title = fig.get_suptitle()
+    computed_torque = name.endswith("_computed_torque.png")
+    if not (CITATION.search(title) or (computed_torque and "no paper" in title)):
+        problems.append(f"suptitle {title!r} names no paper (author year)")
+    if len(title.split(":", 1)[-1].split()) < 4:
+        problems.append(f"suptitle {title!r} states no claim")
+    insets = [child for parent in fig.axes for child in parent.child_axes]
+    for ax in fig.axes + insets:
+        host = _host(ax, fig)
+        where = f"axes {ax.get_title()!r}" if ax.get_title() else f"axes in {host.get_title()!r}"
+        twin, inset = host is not ax, ax in insets
+        if not (ax.get_title() or twin or inset):
+            problems.append(f"{where}: no title")
+        if not (UNIT.search(ax.get_ylabel())):
+            problems.append(f"{where}: y label {ax.get_ylabel()!r} has no [unit]")
+        shared_x = any(UNIT.search(other.get_xlabel())
+                       for other in ax.get_shared_x_axes().get_siblings(ax))
+        if not (UNIT.search(ax.get_xlabel()) or shared_x):
+            problems.append(f"{where}: x label {ax.get_xlabel()!r} has no [unit]")
+        lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 1]
+        legend = host.get_legend()
+        if len(lines) >= 2 and not inset:
+            if legend is None:
+                problems.append(f"{where}: {len(lines)} lines and no legend")
+            elif len(legend.get_texts()) < 2:
+                problems.append(f"{where}: {len(lines)} lines, one legend entry")
+    return problems
+
+
+def test_every_plot_explains_itself(demo_run):
+    """Every Figure of the demo passes ``_problems`` (on the Figure objects, not pixels)."""
+    _, _, figs = demo_run
+    assert set(figs) == PLOTS
+    problems = [f"{name}: {p}" for name, fig in sorted(figs.items()) for p in _problems(name, fig)]
+    assert not problems, "\n".join(problems)
+
+
+def test_the_figure_check_catches_an_unexplained_plot():
+    """``_problems`` on a figure as the demo drew them before: no paper, no units, five joint
+    curves without a legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot(np.arange(3), np.ones((3, 5)))
+    ax.set_title("001 Example 1")
+    ax.set_ylabel("e_r = u_d − u")
+    problems = _problems("cole_001.png", fig)
+    plt.close(fig)
+    assert any("names no paper" in p for p in problems)
+    assert any("y label" in p for p in problems) and any("x label" in p for p in problems)
+    assert any("no legend" in p for p in problems)
 
 
 def _held_command(steps: int) -> float:
@@ -126,6 +212,27 @@ def test_contact_demos_keep_the_papers_identities(demo):
     for case in ("light soft plate", "heavy stiff shaken plate"):
         r14, r15 = figures(stdout, f"panda_push ({case})", r"residuals \(14\) #, \(15\) #")
         assert max(r14, r15) <= 1e-9, case
+
+
+def test_docs_000_quotes_the_rod_demo(demo):
+    """docs/000's table of the rod runs is what the demo prints: what the plant measures
+    (position and force errors, raw power) to the quoted two digits (6 %), the round-off
+    figures (residuals, projected power) to their decade (a factor 10: rounding varies with the
+    machine and BLAS, the claim is its order)."""
+    _, stdout = demo
+    doc = (ROOT / "docs" / "000-general-contact-model.md").read_text(encoding="utf-8")
+    for case in ("fixed faces", "moving fixture"):
+        row = next(ln for ln in doc.splitlines() if ln.startswith(f"| {case} |"))
+        quoted = [float(x) for x in re.findall(r"\d\.\d+e[-+]?\d+", row)]
+        r24, r25, pos, force, projected, raw = figures(
+            stdout, f"panda_rod ({case})",
+            r"residuals \(24\) #, \(25\) #; position error after 0.5 s # m; "
+            r"\|alpha - alpha_d\| # N; \|projected power\| # W \(raw # W\)")
+        q24, q25, qpos, qforce, qprojected, qraw = quoted
+        for measured, doc_value in ((pos, qpos), (force, qforce), (raw, qraw)):
+            assert measured == pytest.approx(doc_value, rel=0.06), (case, row)
+        for measured, doc_value in ((r24, q24), (r25, q25), (projected, qprojected)):
+            assert 0.1 <= measured / doc_value <= 10.0, (case, row)
 
 
 def test_hand_keeps_its_friction_margin(demo):

@@ -265,8 +265,11 @@ def _demo(args: argparse.Namespace) -> int:
     for name in ("panda", "ur5"):
         task = load_task(root / "tasks" / f"{name}.toml")
         demo = computed_torque(load(root / "generated" / name), RobotPlant(task.robot.model))
+        model = task.robot.model
         path = plot_tracking(demo, Path(args.out) / f"{name}_computed_torque.png",
-                             f"{name}: computed-torque tracking with generated inverse_dynamics")
+                             f"{name}: computed-torque tracking with generated inverse_dynamics",
+                             [model.names[j] for j in range(1, model.njoints)
+                              for _ in range(model.joints[j].nv)])
         t = demo.result.t
         ratio = np.abs(demo.error).max(axis=1) / np.abs(demo.error[0]).max()
         checkpoints = ", ".join(
@@ -425,7 +428,14 @@ def _surface_demos(root: Path, out: Path) -> None:
               f"{np.exp(-k_f * (t[k] - t[1])):.4f}); |e_r| after 1 s "
               f"{np.abs(e_r[t > 1.0]).max():.1e}; identities (19) "
               f"{log['motion_identity'].max():.1e}, (23) {log['force_identity'].max():.1e}")
-    print(f"constraint surfaces -> {plot_cole(logs, out / 'cole_001.png')}")
+    components = {  # the components of u and lambda of each task's [surface], with units
+        "Example 1, peg in hole": (["z [m]"], ["λ_x [N]", "λ_y [N]"]),
+        "Example 2, sphere": (["α [rad]", "θ [rad]", "ψ [rad]"],
+                              ["λ_1 (couple) [N m]", "λ_2 (couple) [N m]", "λ_3 (normal) [N]"]),
+        "Example 3, figure 8": (["x [m]", "z [m]", "roll [rad]", "pitch [rad]", "yaw [rad]"],
+                                ["λ (normal) [N]"]),
+    }
+    print(f"constraint surfaces -> {plot_cole(logs, out / 'cole_001.png', components)}")
     task = load_task(root / "tasks" / "hand_pen.toml")
     trajectory = pen_figure8()
     log = hand_scenario(load(root / "generated" / "hand_pen"), task, trajectory,
@@ -436,7 +446,8 @@ def _surface_demos(root: Path, out: Path) -> None:
     print(f"hand_pen: |e_r| after 1 s {np.abs(log['e_r'][late]).max():.1e}; |lambda - 0.5 N| "
           f"after 1 s {np.abs(log['lam'][late] - 0.5).max():.1e} N; friction margin min "
           f"{log['margins'].min():.3f} N (target 0.2 N), squeeze {log['squeeze'].min():.2f}-"
-          f"{log['squeeze'].max():.2f} N -> {plot_hand(log, trajectory, out / 'hand_001.png')}")
+          f"{log['squeeze'].max():.2f} N -> "
+          f"{plot_hand(log, trajectory, out / 'hand_001.png', k_p, k_v)}")
 
 
 def _contact_demos(root: Path, out: Path) -> None:
@@ -455,7 +466,8 @@ def _contact_demos(root: Path, out: Path) -> None:
             "moving fixture": rod_scenario(module, task, moving, duration=2.0),
             "second face withdrawn at 1 s": rod_scenario(module, task, duration=1.25,
                                                          release_time=1.0)}
-    path = plot_rod(logs, out / "panda_rod_000.png", "000 Fig. 1 rod")
+    path = plot_rod(logs, out / "panda_rod_000.png", "Fig. 1 rod",
+                    withdrawn={"second face withdrawn at 1 s": 1.0})
     for label, log in logs.items():
         late = log["t"] > 0.5
         held = log["t"] < 1.0 if "withdrawn" in label else log["t"] >= 0.0
@@ -473,7 +485,7 @@ def _contact_demos(root: Path, out: Path) -> None:
                   5.0, 20000.0, 300.0, [0.0, 0.0, -1.0], force=lambda t: 20.0 * np.sin(8.0 * t))}
     logs = {label: push_scenario(module, task, env) for label, env in plates.items()}
     path = plot_push(logs, out / "panda_push_004.png",
-                     "004: pushing on a plate of unknown dynamics")
+                     "the Panda pushes on plates of unknown dynamics")
     for label, log in logs.items():
         late = log["t"] > 0.6
         print(f"panda_push ({label}): residuals (14) {log['motion_residual'].max():.1e}, "
