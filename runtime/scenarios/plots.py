@@ -222,7 +222,7 @@ def plot_cole(logs: dict[str, tuple[Log, float, float, float]], path: str | Path
         ax.set_title(f"{label}: Theorem 1, e'' + {k_v:g}e' + {k_p:g}e = 0 (19)", fontsize=10)
         ax.set_ylabel(f"e_r = u_d − u [{_units(u_names)}]")
         ax.set_xlabel("t [s]")
-        ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="best", fontsize=7)
         ax = axes[1, col]
         for j, name in enumerate(lambda_names):
             ax.plot(t, e_f[:, j], lw=2.5, alpha=0.6, label=f"e_f: {name}")
@@ -232,7 +232,7 @@ def plot_cole(logs: dict[str, tuple[Log, float, float, float]], path: str | Path
         ax.set_title(f"{label}: Theorem 2, e_f + {k_f:g} ∫e_f = 0 (23)", fontsize=10)
         ax.set_ylabel(f"e_f = λ_d − λ [{_units(lambda_names)}]")
         ax.set_xlabel("t [s]")
-        ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="best", fontsize=7)
     suptitle(fig, "001", "Theorem 3's law (24) on the surface plant: position and force "
              "errors decay as predicted, component by component")
     return save_figure(fig, path)
