@@ -620,13 +620,14 @@ def plot_adaptive_002(pid: Any, adaptive: Any, x64: np.ndarray, x44: np.ndarray,
     ax.set_title("imperfect gravity (62)-(65) and adaptation (66)", fontsize=10)
     ax = axes[0, 1]
     ax.plot(adaptive.t, mass_pid, lw=1.2,
-            label="θ̂_m of (66) (PID at rest: only ĝ(q) = g(q) is needed, the other "
+            label="θ̂_m of (66) (PID at rest: only ĝ(q) = g(q) is needed,\nthe other "
                   "bodies' θ̂ share the correction)")
     ax.plot(passivity_adaptive.t, mass_passivity, lw=1.2,
             label="π̂_m of (41) (passivity, circle)")
     ax.axhline(mass, color="k", ls="--", lw=1, label=f"true mass of the tool body {mass:.3f} kg")
     ax.set_ylabel("mass estimate of the tool body [kg]")
     ax.set_title("mass estimates with 0.5 kg unknown", fontsize=10)
+    ax.legend(fontsize=7, loc="center right")
     ax = axes[1, 0]
     ax.semilogy(passivity.t, passivity.tangent_error() + 1e-12, lw=1.2,
                 label="passivity (28), model without the payload")
@@ -642,7 +643,8 @@ def plot_adaptive_002(pid: Any, adaptive: Any, x64: np.ndarray, x44: np.ndarray,
     ax.set_title("force error with the unknown payload", fontsize=10)
     for ax in axes.flat:
         ax.set_xlabel("t [s]")
-        ax.legend(fontsize=7, loc="best")
+        if ax.get_legend() is None:
+            ax.legend(fontsize=7, loc="best")
     suptitle(fig, "002", "an unknown 0.5 kg payload: imperfect gravity shifts the equilibrium "
              "(64), adaptation (66), (41) removes the shift")
     return save_figure(fig, path)
