@@ -214,25 +214,60 @@ def test_contact_demos_keep_the_papers_identities(demo):
         assert max(r14, r15) <= 1e-9, case
 
 
-def test_docs_000_quotes_the_rod_demo(demo):
-    """docs/000's table of the rod runs is what the demo prints: what the plant measures
-    (position and force errors, raw power) to the quoted two digits (6 %), the round-off
-    figures (residuals, projected power) to their decade (a factor 10: rounding varies with the
-    machine and BLAS, the claim is its order)."""
+FLOAT = r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
+# docs tables that quote the demo: page, run label -> printed line's prefix, the pattern of its
+# figures (in the table's column order), which of them are round-off (checked to their decade).
+QUOTED = {
+    "000-general-contact-model.md": (
+        {"fixed faces": "panda_rod (fixed faces)", "moving fixture": "panda_rod (moving fixture)"},
+        r"residuals \(24\) #, \(25\) #; position error after 0.5 s # m; \|alpha - alpha_d\| # N; "
+        r"\|projected power\| # W \(raw # W\)", {0, 1, 4}),
+    "004-dynamic-contact-model.md": (
+        {"light soft plate": "panda_push (light soft plate)",
+         "heavy stiff shaken plate": "panda_push (heavy stiff shaken plate)"},
+        r"residuals \(14\) #, \(15\) #; motion channel after 0.6 s #; \|alpha - 15 N\| # N",
+        {0, 1}),
+}
+
+
+@pytest.mark.parametrize("page", sorted(QUOTED))
+def test_docs_quote_the_demo(demo, page):
+    """The docs' tables of the demo's runs are what the demo prints: what the plant measures
+    (errors, raw power) to the quoted two digits (6 %), the round-off
+    figures (residuals, projected power) to their decade (a factor 10: rounding varies with
+    the machine and BLAS, the claim is its order)."""
     _, stdout = demo
-    doc = (ROOT / "docs" / "000-general-contact-model.md").read_text(encoding="utf-8")
-    for case in ("fixed faces", "moving fixture"):
-        row = next(ln for ln in doc.splitlines() if ln.startswith(f"| {case} |"))
-        quoted = [float(x) for x in re.findall(r"\d\.\d+e[-+]?\d+", row)]
-        r24, r25, pos, force, projected, raw = figures(
-            stdout, f"panda_rod ({case})",
-            r"residuals \(24\) #, \(25\) #; position error after 0.5 s # m; "
-            r"\|alpha - alpha_d\| # N; \|projected power\| # W \(raw # W\)")
-        q24, q25, qpos, qforce, qprojected, qraw = quoted
-        for measured, doc_value in ((pos, qpos), (force, qforce), (raw, qraw)):
-            assert measured == pytest.approx(doc_value, rel=0.06), (case, row)
-        for measured, doc_value in ((r24, q24), (r25, q25), (projected, qprojected)):
-            assert 0.1 <= measured / doc_value <= 10.0, (case, row)
+    runs, pattern, round_off = QUOTED[page]
+    doc = (ROOT / "docs" / page).read_text(encoding="utf-8")
+    for label, prefix in runs.items():
+        row = next(ln for ln in doc.splitlines() if ln.startswith(f"| {label}"))
+        quoted = [float(x) for cell in row.strip("|").split("|")[1:]
+                  for x in re.findall(FLOAT, cell)]
+        printed = figures(stdout, prefix, pattern)
+        assert len(quoted) == len(printed), (page, row)
+        for k, (measured, doc_value) in enumerate(zip(printed, quoted, strict=True)):
+            if k in round_off:
+                assert 0.1 <= measured / doc_value <= 10.0, (page, label, k, row)
+            else:
+                assert measured == pytest.approx(doc_value, rel=0.06), (page, label, k, row)
+
+
+def test_docs_001_quote_the_hand_demo(demo):
+    """docs/001's hand table: |e_r| and |λ − 0.5 N| after 1 s (6 %), the smallest margin and
+    the squeeze range as printed."""
+    _, stdout = demo
+    doc = (ROOT / "docs" / "001-constraint-surfaces.md").read_text(encoding="utf-8")
+    e_r, lam, margin, s_min, s_max = figures(
+        stdout, "hand_pen:", r"\|e_r\| after 1 s #; \|lambda - 0.5 N\| after 1 s # N; "
+                             r"friction margin min # N \(target 0.2 N\), squeeze #-# N")
+
+    def quoted(start: str) -> list[float]:
+        row = next(ln for ln in doc.splitlines() if ln.startswith(f"| {start}"))
+        return [float(x) for x in re.findall(FLOAT, row.split("|")[2])]
+
+    assert quoted("max abs(e_r) after 1 s")[0] == pytest.approx(e_r, rel=0.06)
+    assert quoted("max abs(λ − 0.5 N) after 1 s")[0] == pytest.approx(lam, rel=0.06)
+    assert quoted("smallest friction margin") == [margin, s_min, s_max]
 
 
 def test_hand_keeps_its_friction_margin(demo):
