@@ -1,12 +1,13 @@
 """`make demo` end to end: every demonstration runs on the generated code, writes its plot, and
 the figures it prints agree with the decay each scheme predicts, to bounds derived here from
-the 1 kHz zero-order hold (not tuned to a run)."""
+the 1 kHz zero-order hold (not tuned to a run); every plot explains itself (the paper, units,
+legends), checked on its matplotlib Figure."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -24,13 +25,24 @@ NUMBER = r"([-+0-9.e]+)"
 
 
 @pytest.fixture(scope="module")
-def demo(tmp_path_factory):
+def demo_run(tmp_path_factory):
+    """`hybridgen demo --out OUT --root ROOT` in this process: the folder, what it printed and
+    the Figure of every plot it wrote (plots.recorded_figures), by file name."""
+    from hybridgen.__main__ import main
+    from hybridgen.runtime.scenarios.plots import recorded_figures
+
     out = tmp_path_factory.mktemp("demo")
-    proc = subprocess.run([sys.executable, "-m", "hybridgen", "demo", "--out", str(out),
-                           "--root", str(ROOT)], capture_output=True, text=True, check=False,
-                          timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    return out, proc.stdout
+    stdout = io.StringIO()
+    with recorded_figures() as figs, contextlib.redirect_stdout(stdout):
+        status = main(["demo", "--out", str(out), "--root", str(ROOT)])
+    assert status == 0, stdout.getvalue()
+    return out, stdout.getvalue(), {path.name: fig for path, fig in figs.items()}
+
+
+@pytest.fixture(scope="module")
+def demo(demo_run):
+    out, stdout, _ = demo_run
+    return out, stdout
 
 
 def figures(stdout: str, prefix: str, pattern: str) -> list[float]:
@@ -44,6 +56,80 @@ def test_demo_writes_every_plot(demo):
     out, stdout = demo
     assert {p.name for p in out.iterdir()} == PLOTS
     assert all((out / name).stat().st_size > 10_000 for name in PLOTS)
+
+
+# How a figure cites its paper (docs/references.md): "paper 000 (Featherstone, ... 1999)".
+CITATION = re.compile(r"paper 00[0-4] \([A-Z][^()]* (19|20)\d\d\)")
+UNIT = re.compile(r"\[[^\]]+\]")
+
+
+def _host(ax, fig):
+    """The axes ``ax`` is a twin of (same place, shared x), or ``ax`` itself."""
+    for other in fig.axes:
+        if other is not ax and other.get_position().bounds == ax.get_position().bounds:
+            return other if other.get_title() or other.get_legend() else ax
+    return ax
+
+
+def _problems(name: str, fig) -> list[str]:
+    """What a reader of ``fig`` would miss: the suptitle naming the paper (author, year) and
+    a claim, x and y labels with a unit in brackets, a legend where there are several lines
+    (on a twin axes: its host's legend, which lists both), the legend naming every line."""
+    problems = []
+    title = fig.get_suptitle()
+    computed_torque = name.endswith("_computed_torque.png")
+    if not (CITATION.search(title) or (computed_torque and "no paper" in title)):
+        problems.append(f"suptitle {title!r} names no paper (author year)")
+    if len(title.split(":", 1)[-1].split()) < 4:
+        problems.append(f"suptitle {title!r} states no claim")
+    insets = [child for parent in fig.axes for child in parent.child_axes]
+    for ax in fig.axes + insets:
+        host = _host(ax, fig)
+        where = f"axes {ax.get_title()!r}" if ax.get_title() else f"axes in {host.get_title()!r}"
+        twin, inset = host is not ax, ax in insets
+        if not (ax.get_title() or twin or inset):
+            problems.append(f"{where}: no title")
+        if not (UNIT.search(ax.get_ylabel())):
+            problems.append(f"{where}: y label {ax.get_ylabel()!r} has no [unit]")
+        shared_x = any(UNIT.search(other.get_xlabel())
+                       for other in ax.get_shared_x_axes().get_siblings(ax))
+        if not (UNIT.search(ax.get_xlabel()) or shared_x):
+            problems.append(f"{where}: x label {ax.get_xlabel()!r} has no [unit]")
+        lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 1]
+        legend = host.get_legend()
+        if len(lines) >= 2 and not inset:
+            if legend is None:
+                problems.append(f"{where}: {len(lines)} lines and no legend")
+            elif len(legend.get_texts()) < 2:
+                problems.append(f"{where}: {len(lines)} lines, one legend entry")
+    return problems
+
+
+def test_every_plot_explains_itself(demo_run):
+    """Every Figure of the demo passes ``_problems`` (on the Figure objects, not pixels)."""
+    _, _, figs = demo_run
+    assert set(figs) == PLOTS
+    problems = [f"{name}: {p}" for name, fig in sorted(figs.items()) for p in _problems(name, fig)]
+    assert not problems, "\n".join(problems)
+
+
+def test_the_figure_check_catches_an_unexplained_plot():
+    """``_problems`` on a figure as the demo drew them before: no paper, no units, five joint
+    curves without a legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot(np.arange(3), np.ones((3, 5)))
+    ax.set_title("001 Example 1")
+    ax.set_ylabel("e_r = u_d − u")
+    problems = _problems("cole_001.png", fig)
+    plt.close(fig)
+    assert any("names no paper" in p for p in problems)
+    assert any("y label" in p for p in problems) and any("x label" in p for p in problems)
+    assert any("no legend" in p for p in problems)
 
 
 def _held_command(steps: int) -> float:
@@ -139,6 +225,62 @@ def test_wrist_demo_keeps_14_15_and_the_controlled_force(demo):
         assert max(r14, r15) <= 1e-11, case
         (gap,) = figures(stdout, prefix, r"u_f\| # N")
         assert gap < 1e-3, case
+
+
+FLOAT = r"[-+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?"
+# docs tables that quote the demo: page, run label -> printed line's prefix, the pattern of its
+# figures (in the table's column order), which of them are round-off (checked to their decade).
+QUOTED = {
+    "000-general-contact-model.md": (
+        {"fixed faces": "panda_rod (fixed faces)", "moving fixture": "panda_rod (moving fixture)"},
+        r"residuals \(24\) #, \(25\) #; position error after 0.5 s # m; \|alpha - alpha_d\| # N; "
+        r"\|projected power\| # W \(raw # W\)", {0, 1, 4}),
+    "004-dynamic-contact-model.md": (
+        {"light soft plate": "panda_push (light soft plate)",
+         "heavy stiff shaken plate": "panda_push (heavy stiff shaken plate)"},
+        r"residuals \(14\) #, \(15\) #; motion channel after 0.6 s #; \|alpha - 15 N\| # N",
+        {0, 1}),
+}
+
+
+@pytest.mark.parametrize("page", sorted(QUOTED))
+def test_docs_quote_the_demo(demo, page):
+    """The docs' tables of the demo's runs are what the demo prints: what the plant measures
+    (errors, raw power) to the quoted two digits (6 %), the round-off
+    figures (residuals, projected power) to their decade (a factor 10: rounding varies with
+    the machine and BLAS, the claim is its order)."""
+    _, stdout = demo
+    runs, pattern, round_off = QUOTED[page]
+    doc = (ROOT / "docs" / page).read_text(encoding="utf-8")
+    for label, prefix in runs.items():
+        row = next(ln for ln in doc.splitlines() if ln.startswith(f"| {label}"))
+        quoted = [float(x) for cell in row.strip("|").split("|")[1:]
+                  for x in re.findall(FLOAT, cell)]
+        printed = figures(stdout, prefix, pattern)
+        assert len(quoted) == len(printed), (page, row)
+        for k, (measured, doc_value) in enumerate(zip(printed, quoted, strict=True)):
+            if k in round_off:
+                assert 0.1 <= measured / doc_value <= 10.0, (page, label, k, row)
+            else:
+                assert measured == pytest.approx(doc_value, rel=0.06), (page, label, k, row)
+
+
+def test_docs_001_quote_the_hand_demo(demo):
+    """docs/001's hand table: |e_r| and |λ − 0.5 N| after 1 s (6 %), the smallest margin and
+    the squeeze range as printed."""
+    _, stdout = demo
+    doc = (ROOT / "docs" / "001-constraint-surfaces.md").read_text(encoding="utf-8")
+    e_r, lam, margin, s_min, s_max = figures(
+        stdout, "hand_pen:", r"\|e_r\| after 1 s #; \|lambda - 0.5 N\| after 1 s # N; "
+                             r"friction margin min # N \(target 0.2 N\), squeeze #-# N")
+
+    def quoted(start: str) -> list[float]:
+        row = next(ln for ln in doc.splitlines() if ln.startswith(f"| {start}"))
+        return [float(x) for x in re.findall(FLOAT, row.split("|")[2])]
+
+    assert quoted("max abs(e_r) after 1 s")[0] == pytest.approx(e_r, rel=0.06)
+    assert quoted("max abs(λ − 0.5 N) after 1 s")[0] == pytest.approx(lam, rel=0.06)
+    assert quoted("smallest friction margin") == [margin, s_min, s_max]
 
 
 def test_hand_keeps_its_friction_margin(demo):

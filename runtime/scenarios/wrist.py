@@ -38,7 +38,7 @@ from ..core import GeneratedModule
 from ..simulation import State, TranslatingEnvironment, WristPlant, rest_state, simulate
 from .common import Log, pose_error, reference_configuration, relative
 from .contact import vertices_of
-from .plots import pyplot, save_figure
+from .plots import pyplot, save_figure, suptitle
 
 INNER_KP, INNER_KD = 4.0e4, 4.0e2  # 1/s^2, 1/s: the flange servo (200 rad/s, critically damped)
 
@@ -202,13 +202,18 @@ def plot_wrist_push(rigid: dict[str, Log], wrist: dict[str, Log], path: str | Pa
             axes[2].semilogy(t, log["motion_channel_error"] + 1e-12, **kw)
             if "inner_force_error" in log.rows:
                 axes[3].semilogy(t, log["inner_force_error"] + 1e-12, **kw)
-    axes[0].set_title("004: push on plates the controller does not model, rigid robot and "
-                      "compliant wrist")
     axes[0].set_ylabel("contact force α [N]")
+    axes[0].set_title("contact force on both plates, rigid and compliant wrist", fontsize=10)
     axes[1].set_ylabel("|f₂ᶜ + (Φ₂₂ʳ)⁻¹a₂ʳ − u_f| [N]")
-    axes[2].set_ylabel("motion channel |T1ᵀ e|")
+    axes[1].set_title("(15): the controlled force is u_f whatever the plate", fontsize=10)
+    axes[2].set_ylabel("motion-channel error |T1ᵀ e| [m, rad]")
+    axes[2].set_title("(14): the motion channel, independent of the plate", fontsize=10)
     axes[3].set_ylabel("wrist |fʳ − fʳ_cmd| [N, N m]")
+    axes[3].set_title("the arm's inner loop: the spring's force against the commanded fʳ",
+                      fontsize=10)
     axes[3].set_xlabel("t [s]")
+    suptitle(fig, "004", "Fig. 3(a) against Fig. 3(b), law (13) with the end effector on a "
+             "compliant wrist: claims (14)-(15) on plates the controller does not model")
     for ax in axes:
         ax.legend(loc="upper right", fontsize=7)
     return save_figure(fig, path)
