@@ -1,6 +1,6 @@
 """Post-processing of CasADi's C text: each step checks that it applied.
 
-Three edits only, each of which raises ``CasadiTextError`` if CasADi's output no longer has the
+Four edits only, each of which raises ``CasadiTextError`` if CasADi's output no longer has the
 shape it expects (so that a CasADi upgrade fails ``make codegen`` loudly instead of silently
 changing the generated code):
 
@@ -11,6 +11,9 @@ changing the generated code):
   NaN rule instead of libm's fmax/fmin, which compilers inline only under
   -ffinite-math-only (about 70 calls in ``decoupled_control``, 6 % of its time;
   docs/performance.md); where a helper is defined its body must be the one replaced.
+- ``single_precision_hook``: ``-DHYBRIDGEN_SINGLE_PRECISION`` makes casadi_real float, the
+  math calls float (``<tgmath.h>``) and CasADi's PIVOT_FLOOR literals (1e-300, 0 in float) a
+  macro with a float value; double stays the default (examples/cortex_m7, docs/performance.md).
 - ``ascii``: the paper symbols and equations of the manifest, transliterated for C comments.
 """
 
@@ -89,6 +92,33 @@ def inline_min_max(code: str) -> str:
                                   f"'{call.strip()}' once (has CasADi's output changed?)")
         code = code[:start] + body.replace(call + "\n", inline + "\n") + code[end:]
     return code
+
+
+_MATH_CALLS = ("sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
+               "asinh", "acosh", "atanh", "exp", "log", "log10", "log1p", "expm1", "pow", "fabs",
+               "floor", "ceil", "fmod", "erf", "copysign", "hypot")
+"""The C99 <math.h> functions CasADi's SX code and the typed interface may call (each has an
+``f`` form)."""
+_REAL_DEFAULT = "#ifndef casadi_real\n#define casadi_real double\n#endif\n"
+
+
+def single_precision_hook(code: str, pivot_floor: float, floor_single: float) -> str:
+    """The compile-time switch to float before CasADi's ``casadi_real`` default, and each
+    ``pivot_floor`` literal of the kernels as ``HYBRIDGEN_FLOOR`` (``floor_single`` in float)."""
+    if code.count(_REAL_DEFAULT) != 1:
+        raise CasadiTextError("single_precision_hook: CasADi's '#ifndef casadi_real' default "
+                              "is not in its output once")
+    calls = "".join(f"#define {name}(...) {name}f(__VA_ARGS__)\n" for name in _MATH_CALLS)
+    hook = ("/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is "
+            "float, the\n   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs "
+            "complex functions\n   newlib lacks) and the floors a float value. */\n"
+            "#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)\n"
+            f"#define casadi_real float\n{calls}"
+            f"#define HYBRIDGEN_FLOOR {floor_single!r}\n#else\n"
+            f"#define HYBRIDGEN_FLOOR {pivot_floor!r}\n#endif\n")
+    literal = f"={pivot_floor:.16e};"
+    return code.replace(_REAL_DEFAULT, hook + _REAL_DEFAULT).replace(literal,
+                                                                     "=HYBRIDGEN_FLOOR;")
 
 
 _ASCII = {

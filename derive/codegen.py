@@ -58,12 +58,15 @@ from hybridgen.runtime.core import contract, integrity
 from hybridgen.runtime.core.contract import (
     DT_RANGE,
     NEAR_SINGULAR_THRESHOLD,
+    PIVOT_FLOOR,
+    PIVOT_FLOOR_SINGLE,
     PIVOT_THRESHOLD,
     PSD_TOLERANCE,
     SINGULAR_THRESHOLD,
     STATUSES,
     SYMMETRY_TOLERANCE,
     TINY_INPUT,
+    TINY_INPUT_SINGLE,
     UNIT_NORM_TOLERANCE,
 )
 
@@ -185,7 +188,9 @@ class CodegenContext:
         """Write the task's files into ``out`` (a fresh, empty folder)."""
         casadi_c, casadi_h = self._casadi_sources()
         entry_points = [reg.fn.name() for reg in self.functions]
-        casadi_c = c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points))
+        casadi_c = c_text.single_precision_hook(
+            c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points)),
+            PIVOT_FLOOR, PIVOT_FLOOR_SINGLE)
         context = self._context()
         c_code = self._comment_banner() + casadi_c + "\n" + self._render("task_typed.c.j2",
                                                                           context)
@@ -330,6 +335,7 @@ class CodegenContext:
             "uses_psd": any(p["psd"] for p in ports),
             "uses_unit_pairs": any(p["unit_pairs"] for p in ports),
             "psd_tolerance": repr(PSD_TOLERANCE), "tiny_input": repr(TINY_INPUT),
+            "tiny_input_single": repr(TINY_INPUT_SINGLE),
             "dt_min": repr(DT_RANGE[0]), "dt_max": repr(DT_RANGE[1]),
             "uses_symmetric": any(p["symmetric"] for p in ports),
             "uses_spd": any(p["spd"] or p["identity_plus_spd"] or p["psd"] for p in ports),

@@ -7,8 +7,10 @@ kernel ``casadi_f<k>`` -> the largest static helper, or (the checks and a refusa
 ``<task>_<fn>_safe`` -> its ``casadi_f<m>`` -> the largest static helper. The bound reported is
 the ``_eval`` frame plus the larger of the two chains, each the sum of its frames as the
 compiler (gcc or clang, -O2) states them in its .su file (the typed helpers all summed);
-frames of functions it inlined are already part of their callers'. A frame marked "dynamic"
-is an error.
+frames of functions it inlined are already part of their callers'. The .su file names a
+function by its symbol: a kernel ``casadi_f<k>`` is ``<task>__f<k>`` (CASADI_PREFIX), and a
+clone the compiler made (``.constprop``, ``.isra``, ``.part``) counts with its largest frame.
+A frame marked "dynamic" is an error.
 
 The -O2 compile this takes (about 1-3 s for a contact task) is cached in the build cache
 (``runtime.core.build.cache_dir``) under the sha256 of the source, the compiler and the flags,
@@ -87,20 +89,29 @@ def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
                               capture_output=True, text=True, check=False, cwd=tmp)
         if proc.returncode != 0:
             raise BuildError(f"stack-usage build of {c_file} failed:\n{proc.stderr}")
-        su = Path(tmp) / "task.su"
-        frames: dict[str, int] = {}
-        for line in su.read_text().splitlines():
-            where, size, kind = line.rsplit("\t", 2)
-            name = where.rsplit(":", 1)[-1]
-            if "dynamic" in kind:
-                raise BuildError(f"{c_file}: {name} has a dynamic stack frame ({kind})")
-            frames[name] = int(size)
-    kernels = dict(re.findall(r"CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, "
-                              r"casadi_real\*\* res, casadi_int\* iw, casadi_real\* w, "
-                              r"int mem\)\{\n  return (casadi_f\d+)\(", code))
-    helpers = max((size for name, size in frames.items()
-                   if name.startswith("casadi_") and not re.fullmatch(r"casadi_f\d+", name)),
-                  default=0)
+        return bound((Path(tmp) / "task.su").read_text(), code, entry_points,
+                     str(c_file))
+
+
+def bound(su_text: str, code: str, entry_points: dict[str, str], where: str = "the C file"
+          ) -> dict[str, int]:
+    """The bound per ``_eval`` (bytes) from the compiler's .su text of ``code`` (the generated
+    C): any compiler, any target (bench/cortex_m7.py applies it to arm-none-eabi-gcc's)."""
+    frames: dict[str, int] = {}
+    for line in su_text.splitlines():
+        site, size, kind = line.rsplit("\t", 2)
+        name = site.rsplit(":", 1)[-1].split(".")[0]  # panda_rod__f9.constprop: its clone
+        if "dynamic" in kind:
+            raise BuildError(f"{where}: {name} has a dynamic stack frame ({kind})")
+        frames[name] = max(frames.get(name, 0), int(size))
+    prefix = re.search(r"#define CASADI_PREFIX\(ID\) (\w+) ## ID", code)
+    if prefix is None:
+        raise BuildError(f"{where}: no CASADI_PREFIX definition found")
+    kernels = {entry: prefix.group(1) + kernel for entry, kernel in re.findall(
+        r"CASADI_SYMBOL_EXPORT int (\w+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+        r"casadi_int\* iw, casadi_real\* w, int mem\)\{\n  return casadi_(f\d+)\(", code)}
+    helpers = max((size for name, size in frames.items() if name.startswith(prefix.group(1))
+                   and not re.fullmatch(rf"{prefix.group(1)}f\d+", name)), default=0)
     shared = sum(size for name, size in frames.items() if name.endswith(TYPED_HELPERS))
 
     def chain(entry: str) -> int:
@@ -109,7 +120,7 @@ def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
     result = {}
     for entry, eval_name in entry_points.items():
         if entry not in kernels:
-            raise BuildError(f"{c_file}: no CasADi entry point {entry} -> casadi_f<k> found")
+            raise BuildError(f"{where}: no CasADi entry point {entry} -> casadi_f<k> found")
         own = sum(frames.get(f"{entry}_{name}", 0) for name in OWN_HELPERS)
         safe = chain(f"{entry}_safe") if f"{entry}_safe" in kernels else 0
         result[eval_name] = frames.get(eval_name, 0) + max(chain(entry), shared + own + safe)

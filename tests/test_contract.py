@@ -45,7 +45,13 @@ def assert_carries_the_contract(folder: Path) -> None:
     if "_psd(const" in source:
         assert f"? {contract.PSD_TOLERANCE!r} * scale : 1.0" in source
     if "_tiny(const" in source:
-        assert f"fabs(x[k]) < {contract.TINY_INPUT!r};" in source
+        assert f"fabs(x[k]) < {up}_TINY_INPUT;" in source
+    assert f"#define {up}_TINY_INPUT {contract.TINY_INPUT!r} " in header
+    # The single-precision build (-DHYBRIDGEN_SINGLE_PRECISION) has its own tiny and floor.
+    assert f"#define {up}_TINY_INPUT {contract.TINY_INPUT_SINGLE!r} " in header
+    assert f"#define HYBRIDGEN_FLOOR {contract.PIVOT_FLOOR!r}\n" in source
+    assert f"#define HYBRIDGEN_FLOOR {contract.PIVOT_FLOOR_SINGLE!r}\n" in source
+    assert f"{contract.PIVOT_FLOOR:.16e}" not in source
     if "_spd(const" in source:
         assert f"!(d >= {contract.PIVOT_THRESHOLD!r} * (a[j + n * j] + shift))" in source
     for spec in manifest["functions"].values():

@@ -240,14 +240,24 @@ def test_stack_bound_covers_the_refusal_path(tmp_path):
     subprocess.run([compiler(), "-std=c99", "-O2", "-fstack-usage", f"-I{folder}", "-c",
                     str(folder / "panda_rod.c"), "-o", str(tmp_path / "t.o")], check=True,
                    cwd=tmp_path)
-    frames = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
-              for line in (tmp_path / "t.su").read_text().splitlines()}
+    frames: dict[str, int] = {}
+    for line in (tmp_path / "t.su").read_text().splitlines():  # a clone: f3.constprop
+        name = line.split("\t")[0].rsplit(":", 1)[-1].split(".")[0]
+        frames[name] = max(frames.get(name, 0), int(line.split("\t")[1]))
     code = (folder / "panda_rod.c").read_text()
+
+    def kernel(entry: str) -> int:  # casadi_f<k> is the symbol panda_rod__f<k>
+        k = re.search(rf"int {entry}\(const casadi_real\*\* arg.*?\n  return casadi_(f\d+)\(",
+                      code, re.S)
+        assert k, entry
+        return frames[f"panda_rod__{k.group(1)}"]
+
     safe = "panda_rod_decoupled_control_safe"
-    kernel = re.search(rf"int {safe}\(const casadi_real\*\* arg.*?\n  return (casadi_f\d+)\(",
-                       code, re.S)
-    assert kernel and safe in frames
+    assert safe in frames
     refusal = (frames["panda_rod_decoupled_control_eval"]
                + frames.get("panda_rod_decoupled_control_refuse", 0) + frames[safe]
-               + frames.get(kernel.group(1), 0))  # 0: inlined into its entry
+               + kernel(safe))
     assert refusal <= bound, (refusal, bound)
+    # The main chain: the kernel's frame (kilobytes: 2.3 kB for decoupled_control) is counted.
+    main = frames["panda_rod_decoupled_control_eval"] + kernel("panda_rod_decoupled_control")
+    assert main <= bound, (main, bound)

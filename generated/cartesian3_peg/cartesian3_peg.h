@@ -30,9 +30,9 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   cartesian3_peg_dynamics_eval             <= 40 bytes
  *   cartesian3_peg_surface_eval              <= 40 bytes
- *   cartesian3_peg_surface_coordinates_eval  <= 32 bytes
+ *   cartesian3_peg_surface_coordinates_eval  <= 64 bytes
  *   cartesian3_peg_surface_dynamics_eval     <= 40 bytes
- *   cartesian3_peg_cole_control_eval         <= 152 bytes
+ *   cartesian3_peg_cole_control_eval         <= 160 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see CARTESIAN3_PEG_STATUS_* below. A refusal takes precedence over a
@@ -79,6 +79,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and cartesian3_peg.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -108,7 +114,11 @@ extern "C" {
 #define CARTESIAN3_PEG_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define CARTESIAN3_PEG_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define CARTESIAN3_PEG_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define CARTESIAN3_PEG_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define CARTESIAN3_PEG_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define CARTESIAN3_PEG_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define CARTESIAN3_PEG_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define CARTESIAN3_PEG_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -281,7 +291,7 @@ int cartesian3_peg_surface_eval_batch(long n, const cartesian3_peg_surface_in* i
 size_t cartesian3_peg_surface_sizeof(int which);
 
 /* ==== cartesian3_peg_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 32 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 64 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -411,7 +421,7 @@ int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surf
 size_t cartesian3_peg_surface_dynamics_sizeof(int which);
 
 /* ==== cartesian3_peg_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 152 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 160 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   double_pendulum_dynamics_eval            <= 56 bytes
- *   double_pendulum_inverse_dynamics_eval    <= 24 bytes
- *   double_pendulum_coriolis_eval            <= 24 bytes
- *   double_pendulum_regressor_eval           <= 24 bytes
+ *   double_pendulum_dynamics_eval            <= 176 bytes
+ *   double_pendulum_inverse_dynamics_eval    <= 144 bytes
+ *   double_pendulum_coriolis_eval            <= 80 bytes
+ *   double_pendulum_regressor_eval           <= 128 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see DOUBLE_PENDULUM_STATUS_* below. A refusal takes precedence over a
@@ -78,6 +78,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and double_pendulum.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -107,7 +113,11 @@ extern "C" {
 #define DOUBLE_PENDULUM_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define DOUBLE_PENDULUM_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define DOUBLE_PENDULUM_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define DOUBLE_PENDULUM_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define DOUBLE_PENDULUM_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define DOUBLE_PENDULUM_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define DOUBLE_PENDULUM_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define DOUBLE_PENDULUM_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -151,7 +161,7 @@ int double_pendulum_q_from_angles(const casadi_real* angles, casadi_real* q);
 int double_pendulum_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== double_pendulum_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 176 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -221,7 +231,7 @@ int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_i
 size_t double_pendulum_dynamics_sizeof(int which);
 
 /* ==== double_pendulum_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 144 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -269,7 +279,7 @@ int double_pendulum_inverse_dynamics_eval_batch(long n, const double_pendulum_in
 size_t double_pendulum_inverse_dynamics_sizeof(int which);
 
 /* ==== double_pendulum_coriolis(q, q_dot) -> (C, M_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 80 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -321,7 +331,7 @@ int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_i
 size_t double_pendulum_coriolis_sizeof(int which);
 
 /* ==== double_pendulum_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 128 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   hand_pen_dynamics_eval                   <= 88 bytes
- *   hand_pen_grasp_eval                      <= 88 bytes
- *   hand_pen_hand_control_eval               <= 224 bytes
+ *   hand_pen_dynamics_eval                   <= 864 bytes
+ *   hand_pen_grasp_eval                      <= 784 bytes
+ *   hand_pen_hand_control_eval               <= 2032 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see HAND_PEN_STATUS_* below. A refusal takes precedence over a
@@ -77,6 +77,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and hand_pen.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -106,7 +112,11 @@ extern "C" {
 #define HAND_PEN_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define HAND_PEN_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define HAND_PEN_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define HAND_PEN_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define HAND_PEN_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define HAND_PEN_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define HAND_PEN_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define HAND_PEN_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -149,7 +159,7 @@ int hand_pen_q_from_angles(const casadi_real* angles, casadi_real* q);
 int hand_pen_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== hand_pen_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 864 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -219,7 +229,7 @@ int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pe
 size_t hand_pen_dynamics_sizeof(int which);
 
 /* ==== hand_pen_grasp(q, q_dot) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 784 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -303,7 +313,7 @@ int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_gras
 size_t hand_pen_grasp_sizeof(int which);
 
 /* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 224 bytes.
+ * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 2032 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   jaco_plane_dynamics_eval                 <= 96 bytes
- *   jaco_plane_inverse_dynamics_eval         <= 56 bytes
- *   jaco_plane_contact_eval                  <= 80 bytes
- *   jaco_plane_decoupled_control_eval        <= 472 bytes
+ *   jaco_plane_dynamics_eval                 <= 1344 bytes
+ *   jaco_plane_inverse_dynamics_eval         <= 896 bytes
+ *   jaco_plane_contact_eval                  <= 1056 bytes
+ *   jaco_plane_decoupled_control_eval        <= 2880 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see JACO_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -78,6 +78,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and jaco_plane.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -107,7 +113,11 @@ extern "C" {
 #define JACO_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define JACO_PLANE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define JACO_PLANE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define JACO_PLANE_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define JACO_PLANE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define JACO_PLANE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define JACO_PLANE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define JACO_PLANE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -152,7 +162,7 @@ int jaco_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int jaco_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== jaco_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 96 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1344 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -222,7 +232,7 @@ int jaco_plane_dynamics_eval_batch(long n, const jaco_plane_dynamics_in* in, jac
 size_t jaco_plane_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -270,7 +280,7 @@ int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dyna
 size_t jaco_plane_inverse_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 80 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1056 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -339,7 +349,7 @@ int jaco_plane_contact_eval_batch(long n, const jaco_plane_contact_in* in, jaco_
 size_t jaco_plane_contact_sizeof(int which);
 
 /* ==== jaco_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 472 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2880 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_dynamics_eval                      <= 72 bytes
- *   panda_inverse_dynamics_eval              <= 24 bytes
- *   panda_coriolis_eval                      <= 40 bytes
- *   panda_euler_pose_eval                    <= 40 bytes
- *   panda_regressor_eval                     <= 24 bytes
+ *   panda_dynamics_eval                      <= 1312 bytes
+ *   panda_inverse_dynamics_eval              <= 896 bytes
+ *   panda_coriolis_eval                      <= 2480 bytes
+ *   panda_euler_pose_eval                    <= 512 bytes
+ *   panda_regressor_eval                     <= 928 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_STATUS_* below. A refusal takes precedence over a
@@ -79,6 +79,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -108,7 +114,11 @@ extern "C" {
 #define PANDA_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -153,7 +163,7 @@ int panda_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -223,7 +233,7 @@ int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamic
 size_t panda_dynamics_sizeof(int which);
 
 /* ==== panda_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -271,7 +281,7 @@ int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* i
 size_t panda_inverse_dynamics_sizeof(int which);
 
 /* ==== panda_coriolis(q, q_dot) -> (C, M_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 2480 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -323,7 +333,7 @@ int panda_coriolis_eval_batch(long n, const panda_coriolis_in* in, panda_corioli
 size_t panda_coriolis_sizeof(int which);
 
 /* ==== panda_euler_pose(q) -> (X, P, J_A) ====
- * Derived in hybridgen.derive.robot. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 512 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -375,7 +385,7 @@ int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_eul
 size_t panda_euler_pose_sizeof(int which);
 
 /* ==== panda_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 24 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 928 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

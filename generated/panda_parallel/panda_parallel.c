@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -3476,7 +3512,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a263=(a250*a004);
   a252=(a252+a263);
   a093=(a093+a252);
-  a252=1.0000000000000000e-300;
+  a252=HYBRIDGEN_FLOOR;
   a263=casadi_fmax(a093,a252);
   a263=sqrt(a263);
   a229=(a045/a263);
@@ -10636,7 +10672,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a224=(a222*a004);
   a193=(a193+a224);
   a194=(a194+a193);
-  a193=1.0000000000000000e-300;
+  a193=HYBRIDGEN_FLOOR;
   a224=casadi_fmax(a194,a193);
   a224=sqrt(a224);
   a189=(a189/a224);
@@ -17164,7 +17200,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a224=(a222*a004);
   a193=(a193+a224);
   a194=(a194+a193);
-  a193=1.0000000000000000e-300;
+  a193=HYBRIDGEN_FLOOR;
   a224=casadi_fmax(a194,a193);
   a224=sqrt(a224);
   a189=(a189/a224);
@@ -24038,7 +24074,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a161*a004);
   a099=(a099+a161);
   a075=(a075+a099);
-  a099=1.0000000000000000e-300;
+  a099=HYBRIDGEN_FLOOR;
   a161=casadi_fmax(a075,a099);
   a161=sqrt(a161);
   a156=(a022/a161);
@@ -27176,7 +27212,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a185=(a185*a004);
   a131=(a131+a185);
   a130=(a130+a131);
-  a131=1.0000000000000000e-300;
+  a131=HYBRIDGEN_FLOOR;
   a185=casadi_fmax(a130,a131);
   a185=sqrt(a185);
   a180=(a022/a185);
@@ -31309,7 +31345,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a109=(a109*a004);
   a068=(a068+a109);
   a092=(a092+a068);
-  a068=1.0000000000000000e-300;
+  a068=HYBRIDGEN_FLOOR;
   a109=casadi_fmax(a092,a068);
   a109=sqrt(a109);
   a084=(a026/a109);
@@ -33489,18 +33525,18 @@ static int panda_parallel_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below PANDA_PARALLEL_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int panda_parallel_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_PARALLEL_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below PANDA_PARALLEL_TINY_INPUT in magnitude set to 0. */
 static void panda_parallel_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < PANDA_PARALLEL_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all > 0 (NaN is not). */

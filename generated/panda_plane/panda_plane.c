@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -2671,7 +2707,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a56=(a58+a56);
   a56=(a56+a57);
   a56=(a56+a59);
-  a59=1.0000000000000000e-300;
+  a59=HYBRIDGEN_FLOOR;
   a56=casadi_fmax(a56,a59);
   a56=(a63/a56);
   a62=(a62*a56);
@@ -3666,7 +3702,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=(a079+a085);
   a085=(a042*a079);
   a056=(a056+a085);
-  a085=1.0000000000000000e-300;
+  a085=HYBRIDGEN_FLOOR;
   a086=casadi_fmax(a056,a085);
   a086=sqrt(a086);
   a044=(a044/a086);
@@ -8651,7 +8687,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a72, a73;
   a00=arg[2]? arg[2][0] : 0;
   a01=arg[3]? arg[3][0] : 0;
-  a02=1.0000000000000000e-300;
+  a02=HYBRIDGEN_FLOOR;
   a03=casadi_fmax(a01,a02);
   a03=sqrt(a03);
   a04=(a00/a03);
@@ -9691,7 +9727,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=(a080+a081);
   a081=(a074*a080);
   a078=(a078+a081);
-  a081=1.0000000000000000e-300;
+  a081=HYBRIDGEN_FLOOR;
   a082=casadi_fmax(a078,a081);
   a082=sqrt(a082);
   a072=(a072/a082);
@@ -15551,18 +15587,18 @@ static int panda_plane_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below PANDA_PLANE_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int panda_plane_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_PLANE_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below PANDA_PLANE_TINY_INPUT in magnitude set to 0. */
 static void panda_plane_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < PANDA_PLANE_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all >= 0 (NaN is not). */

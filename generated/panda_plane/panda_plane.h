@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_plane_dynamics_eval                <= 88 bytes
- *   panda_plane_contact_eval                 <= 72 bytes
- *   panda_plane_decoupled_control_eval       <= 464 bytes
- *   panda_plane_force_loop_eval              <= 72 bytes
- *   panda_plane_tick_000_eval                <= 512 bytes
+ *   panda_plane_dynamics_eval                <= 1312 bytes
+ *   panda_plane_contact_eval                 <= 736 bytes
+ *   panda_plane_decoupled_control_eval       <= 2752 bytes
+ *   panda_plane_force_loop_eval              <= 752 bytes
+ *   panda_plane_tick_000_eval                <= 3248 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -79,6 +79,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda_plane.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -108,7 +114,11 @@ extern "C" {
 #define PANDA_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_PLANE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_PLANE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_PLANE_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_PLANE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_PLANE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_PLANE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_PLANE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -154,7 +164,7 @@ int panda_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -224,7 +234,7 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 size_t panda_plane_dynamics_sizeof(int which);
 
 /* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 736 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -293,7 +303,7 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 size_t panda_plane_contact_sizeof(int which);
 
 /* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 464 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2752 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -423,7 +433,7 @@ int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled
 size_t panda_plane_decoupled_control_sizeof(int which);
 
 /* ==== panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 752 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -528,7 +538,7 @@ int panda_plane_force_loop_eval_batch(long n, const panda_plane_force_loop_in* i
 size_t panda_plane_force_loop_sizeof(int which);
 
 /* ==== panda_plane_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 512 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3248 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

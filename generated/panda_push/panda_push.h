@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_push_dynamics_eval                 <= 72 bytes
- *   panda_push_contact_eval                  <= 56 bytes
- *   panda_push_unknown_env_control_eval      <= 160 bytes
- *   panda_push_unknown_env_contact_eval      <= 408 bytes
- *   panda_push_special_basis_eval            <= 56 bytes
+ *   panda_push_dynamics_eval                 <= 1312 bytes
+ *   panda_push_contact_eval                  <= 320 bytes
+ *   panda_push_unknown_env_control_eval      <= 2432 bytes
+ *   panda_push_unknown_env_contact_eval      <= 1664 bytes
+ *   panda_push_special_basis_eval            <= 1120 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -79,6 +79,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda_push.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -108,7 +114,11 @@ extern "C" {
 #define PANDA_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_PUSH_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_PUSH_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_PUSH_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_PUSH_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_PUSH_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_PUSH_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_PUSH_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -154,7 +164,7 @@ int panda_push_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_push_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_push_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -224,7 +234,7 @@ int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, pan
 size_t panda_push_dynamics_sizeof(int which);
 
 /* ==== panda_push_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 320 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -291,7 +301,7 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 size_t panda_push_contact_sizeof(int which);
 
 /* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 160 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 2432 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -406,7 +416,7 @@ int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_control_sizeof(int which);
 
 /* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a_r, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 408 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1664 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
@@ -508,7 +518,7 @@ int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_contact_sizeof(int which);
 
 /* ==== panda_push_special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1120 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))

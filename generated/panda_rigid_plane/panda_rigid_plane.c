@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -3145,7 +3181,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a107*a002);
   a075=(a075+a107);
   a124=(a124+a075);
-  a075=1.0000000000000000e-300;
+  a075=HYBRIDGEN_FLOOR;
   a107=casadi_fmax(a124,a075);
   a107=sqrt(a107);
   a130=(a130/a107);
@@ -6008,7 +6044,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=arg[1]? arg[1][5] : 0;
   a14=(a12*a13);
   a05=(a05+a14);
-  a14=1.0000000000000000e-300;
+  a14=HYBRIDGEN_FLOOR;
   a15=casadi_fmax(a00,a14);
   a15=sqrt(a15);
   a05=(a05/a15);
@@ -6887,7 +6923,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a28-a24);
   a31=(a24-a00);
   a31=(a01*a31);
-  a32=1.0000000000000000e-300;
+  a32=HYBRIDGEN_FLOOR;
   a33=casadi_fmax(a01,a32);
   a33=sqrt(a33);
   a31=(a31/a33);
@@ -8105,7 +8141,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a121*a004);
   a075=(a075+a121);
   a131=(a131+a075);
-  a075=1.0000000000000000e-300;
+  a075=HYBRIDGEN_FLOOR;
   a121=casadi_fmax(a131,a075);
   a121=sqrt(a121);
   a119=(a119/a121);
@@ -11869,18 +11905,18 @@ static int panda_rigid_plane_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below PANDA_RIGID_PLANE_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int panda_rigid_plane_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_RIGID_PLANE_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below PANDA_RIGID_PLANE_TINY_INPUT in magnitude set to 0. */
 static void panda_rigid_plane_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < PANDA_RIGID_PLANE_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all > 0 (NaN is not). */

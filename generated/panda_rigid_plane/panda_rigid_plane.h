@@ -28,12 +28,12 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rigid_plane_dynamics_eval          <= 144 bytes
+ *   panda_rigid_plane_dynamics_eval          <= 1312 bytes
  *   panda_rigid_plane_environment_eval       <= 96 bytes
- *   panda_rigid_plane_coupled_dynamics_eval  <= 128 bytes
- *   panda_rigid_plane_filter_measures_eval   <= 416 bytes
- *   panda_rigid_plane_environment_coordinates_eval <= 128 bytes
- *   panda_rigid_plane_force_control_eval     <= 296 bytes
+ *   panda_rigid_plane_coupled_dynamics_eval  <= 2208 bytes
+ *   panda_rigid_plane_filter_measures_eval   <= 1152 bytes
+ *   panda_rigid_plane_environment_coordinates_eval <= 928 bytes
+ *   panda_rigid_plane_force_control_eval     <= 2368 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -80,6 +80,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda_rigid_plane.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -109,7 +115,11 @@ extern "C" {
 #define PANDA_RIGID_PLANE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_RIGID_PLANE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_RIGID_PLANE_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_RIGID_PLANE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_RIGID_PLANE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_RIGID_PLANE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_RIGID_PLANE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -155,7 +165,7 @@ int panda_rigid_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rigid_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rigid_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 144 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -290,7 +300,7 @@ int panda_rigid_plane_environment_eval_batch(long n, const panda_rigid_plane_env
 size_t panda_rigid_plane_environment_sizeof(int which);
 
 /* ==== panda_rigid_plane_coupled_dynamics(q, q_dot, s, s_dot, u) -> (Q, m, Q_hat, m_hat, lambda_R, s_ddot_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 128 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2208 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -375,7 +385,7 @@ int panda_rigid_plane_coupled_dynamics_eval_batch(long n, const panda_rigid_plan
 size_t panda_rigid_plane_coupled_dynamics_sizeof(int which);
 
 /* ==== panda_rigid_plane_filter_measures(s, v_m, F_m, W) -> (s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 416 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1152 bytes.
  *
  * Inputs:
  *   s[3] environment coordinates (e): s_D, then s_K
@@ -447,7 +457,7 @@ int panda_rigid_plane_filter_measures_eval_batch(long n, const panda_rigid_plane
 size_t panda_rigid_plane_filter_measures_sizeof(int which);
 
 /* ==== panda_rigid_plane_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 128 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 928 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -526,7 +536,7 @@ int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rig
 size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
 
 /* ==== panda_rigid_plane_force_control(q, q_dot, s, s_dot, lambda_m, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 296 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2368 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -2674,7 +2710,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a67=(a67+a59);
   a67=(a67+a60);
   a67=(a67+a61);
-  a61=1.0000000000000000e-300;
+  a61=HYBRIDGEN_FLOOR;
   a67=casadi_fmax(a67,a61);
   a67=(a66/a67);
   a65=(a65*a67);
@@ -3975,7 +4011,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=(a124*a004);
   a108=(a108+a124);
   a029=(a029+a108);
-  a108=1.0000000000000000e-300;
+  a108=HYBRIDGEN_FLOOR;
   a124=casadi_fmax(a029,a108);
   a124=sqrt(a124);
   a114=(a022/a124);
@@ -9645,7 +9681,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=(a079+a085);
   a085=(a042*a079);
   a056=(a056+a085);
-  a085=1.0000000000000000e-300;
+  a085=HYBRIDGEN_FLOOR;
   a086=casadi_fmax(a056,a085);
   a086=sqrt(a086);
   a044=(a044/a086);
@@ -14636,7 +14672,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61;
   a00=arg[2]? arg[2][0] : 0;
   a01=arg[3]? arg[3][0] : 0;
-  a02=1.0000000000000000e-300;
+  a02=HYBRIDGEN_FLOOR;
   a03=casadi_fmax(a01,a02);
   a03=sqrt(a03);
   a04=(a00/a03);
@@ -15253,7 +15289,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a144, a145, a146, a147, a148;
   a000=arg[0]? arg[0][0] : 0;
   a001=arg[2]? arg[2][0] : 0;
-  a002=1.0000000000000000e-300;
+  a002=HYBRIDGEN_FLOOR;
   a003=casadi_fmax(a001,a002);
   a003=sqrt(a003);
   a004=(1./a003);
@@ -18980,7 +19016,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045+a025);
   a045=(a045+a033);
   a045=(a045+a041);
-  a046=1.0000000000000000e-300;
+  a046=HYBRIDGEN_FLOOR;
   a045=casadi_fmax(a045,a046);
   a045=(a044/a045);
   a043=(a043*a045);
@@ -20744,7 +20780,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a11);
   a24=(a24+a13);
   a24=(a24+a15);
-  a15=1.0000000000000000e-300;
+  a15=HYBRIDGEN_FLOOR;
   a24=casadi_fmax(a24,a15);
   a24=(a23/a24);
   a22=(a22*a24);
@@ -21337,7 +21373,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a101+a106);
   a106=(a075*a101);
   a081=(a081+a106);
-  a106=1.0000000000000000e-300;
+  a106=HYBRIDGEN_FLOOR;
   a107=casadi_fmax(a081,a106);
   a107=sqrt(a107);
   a076=(a076/a107);
@@ -27364,18 +27400,18 @@ static int panda_rod_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below PANDA_ROD_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int panda_rod_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_ROD_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below PANDA_ROD_TINY_INPUT in magnitude set to 0. */
 static void panda_rod_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < PANDA_ROD_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all >= 0 (NaN is not). */

@@ -28,15 +28,15 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rod_dynamics_eval                  <= 88 bytes
- *   panda_rod_contact_eval                   <= 72 bytes
- *   panda_rod_contact_dynamics_eval          <= 424 bytes
- *   panda_rod_decoupled_control_eval         <= 464 bytes
- *   panda_rod_force_loop_eval                <= 72 bytes
- *   panda_rod_projections_eval               <= 72 bytes
- *   panda_rod_projections_general_eval       <= 64 bytes
- *   panda_rod_complement_eval                <= 48 bytes
- *   panda_rod_tick_000_eval                  <= 512 bytes
+ *   panda_rod_dynamics_eval                  <= 1312 bytes
+ *   panda_rod_contact_eval                   <= 784 bytes
+ *   panda_rod_contact_dynamics_eval          <= 3104 bytes
+ *   panda_rod_decoupled_control_eval         <= 2720 bytes
+ *   panda_rod_force_loop_eval                <= 592 bytes
+ *   panda_rod_projections_eval               <= 1504 bytes
+ *   panda_rod_projections_general_eval       <= 832 bytes
+ *   panda_rod_complement_eval                <= 272 bytes
+ *   panda_rod_tick_000_eval                  <= 3136 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -83,6 +83,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda_rod.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -112,7 +118,11 @@ extern "C" {
 #define PANDA_ROD_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_ROD_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_ROD_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_ROD_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_ROD_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_ROD_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_ROD_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_ROD_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -162,7 +172,7 @@ int panda_rod_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rod_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rod_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -232,7 +242,7 @@ int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda
 size_t panda_rod_dynamics_sizeof(int which);
 
 /* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 784 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -301,7 +311,7 @@ int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_r
 size_t panda_rod_contact_sizeof(int which);
 
 /* ==== panda_rod_contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 424 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 3104 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -418,7 +428,7 @@ int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynami
 size_t panda_rod_contact_dynamics_sizeof(int which);
 
 /* ==== panda_rod_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 464 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2720 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -548,7 +558,7 @@ int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_con
 size_t panda_rod_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 592 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -654,7 +664,7 @@ int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, p
 size_t panda_rod_force_loop_sizeof(int which);
 
 /* ==== panda_rod_projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1504 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -746,7 +756,7 @@ int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in,
 size_t panda_rod_projections_sizeof(int which);
 
 /* ==== panda_rod_projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 64 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 832 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -824,7 +834,7 @@ int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections
 size_t panda_rod_projections_general_sizeof(int which);
 
 /* ==== panda_rod_complement(N) -> (T, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 48 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 272 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -873,7 +883,7 @@ int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, p
 size_t panda_rod_complement_sizeof(int which);
 
 /* ==== panda_rod_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 512 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3136 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

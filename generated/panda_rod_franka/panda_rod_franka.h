@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rod_franka_dynamics_eval           <= 88 bytes
- *   panda_rod_franka_contact_eval            <= 72 bytes
- *   panda_rod_franka_decoupled_control_eval  <= 448 bytes
- *   panda_rod_franka_force_loop_eval         <= 72 bytes
- *   panda_rod_franka_payload_eval            <= 48 bytes
+ *   panda_rod_franka_dynamics_eval           <= 1312 bytes
+ *   panda_rod_franka_contact_eval            <= 784 bytes
+ *   panda_rod_franka_decoupled_control_eval  <= 2704 bytes
+ *   panda_rod_franka_force_loop_eval         <= 592 bytes
+ *   panda_rod_franka_payload_eval            <= 256 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_FRANKA_STATUS_* below. A refusal takes precedence over a
@@ -83,6 +83,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda_rod_franka.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -112,7 +118,11 @@ extern "C" {
 #define PANDA_ROD_FRANKA_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_ROD_FRANKA_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_ROD_FRANKA_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_ROD_FRANKA_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_ROD_FRANKA_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_ROD_FRANKA_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_ROD_FRANKA_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_ROD_FRANKA_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -158,7 +168,7 @@ int panda_rod_franka_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rod_franka_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rod_franka_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -228,7 +238,7 @@ int panda_rod_franka_dynamics_eval_batch(long n, const panda_rod_franka_dynamics
 size_t panda_rod_franka_dynamics_sizeof(int which);
 
 /* ==== panda_rod_franka_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 784 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -297,7 +307,7 @@ int panda_rod_franka_contact_eval_batch(long n, const panda_rod_franka_contact_i
 size_t panda_rod_franka_contact_sizeof(int which);
 
 /* ==== panda_rod_franka_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, g, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 448 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2704 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -431,7 +441,7 @@ int panda_rod_franka_decoupled_control_eval_batch(long n, const panda_rod_franka
 size_t panda_rod_franka_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_franka_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 592 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -537,7 +547,7 @@ int panda_rod_franka_force_loop_eval_batch(long n, const panda_rod_franka_force_
 size_t panda_rod_franka_force_loop_sizeof(int which);
 
 /* ==== panda_rod_franka_payload(q) -> (Lambda_0o, w_gravity) ====
- * Derived in hybridgen.derive.robot. Stack: <= 48 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 256 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_cone_groove_dynamics_eval            <= 88 bytes
- *   ur5_cone_groove_contact_eval             <= 72 bytes
- *   ur5_cone_groove_decoupled_control_eval   <= 464 bytes
+ *   ur5_cone_groove_dynamics_eval            <= 1040 bytes
+ *   ur5_cone_groove_contact_eval             <= 608 bytes
+ *   ur5_cone_groove_decoupled_control_eval   <= 2336 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_CONE_GROOVE_STATUS_* below. A refusal takes precedence over a
@@ -77,6 +77,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and ur5_cone_groove.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -106,7 +112,11 @@ extern "C" {
 #define UR5_CONE_GROOVE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_CONE_GROOVE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_CONE_GROOVE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_CONE_GROOVE_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define UR5_CONE_GROOVE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define UR5_CONE_GROOVE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define UR5_CONE_GROOVE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_CONE_GROOVE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -150,7 +160,7 @@ int ur5_cone_groove_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_cone_groove_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_cone_groove_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1040 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -220,7 +230,7 @@ int ur5_cone_groove_dynamics_eval_batch(long n, const ur5_cone_groove_dynamics_i
 size_t ur5_cone_groove_dynamics_sizeof(int which);
 
 /* ==== ur5_cone_groove_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 608 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -289,7 +299,7 @@ int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in*
 size_t ur5_cone_groove_contact_sizeof(int which);
 
 /* ==== ur5_cone_groove_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 464 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2336 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

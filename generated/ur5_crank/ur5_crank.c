@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -1616,7 +1652,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=casadi_sq(a6);
   a5=casadi_sq(a3);
   a0=(a0+a5);
-  a5=1.0000000000000000e-300;
+  a5=HYBRIDGEN_FLOOR;
   a9=casadi_fmax(a0,a5);
   a9=sqrt(a9);
   a6=(a6/a9);
@@ -1795,7 +1831,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=sin(a001);
   a003=(a000*a002);
   a004=arg[5]? arg[5][0] : 0;
-  a005=1.0000000000000000e-300;
+  a005=HYBRIDGEN_FLOOR;
   a006=casadi_fmax(a004,a005);
   a006=sqrt(a006);
   a007=(a003/a006);
@@ -4391,7 +4427,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a004=(a001*a004);
   a010=(a006*a010);
   a004=(a004+a010);
-  a010=1.0000000000000000e-300;
+  a010=HYBRIDGEN_FLOOR;
   a026=casadi_fmax(a004,a010);
   a026=sqrt(a026);
   a008=(a008/a026);
@@ -5596,7 +5632,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28*a39);
   a03=(a03*a04);
   a28=(a28+a03);
-  a03=1.0000000000000000e-300;
+  a03=HYBRIDGEN_FLOOR;
   a04=casadi_fmax(a28,a03);
   a04=sqrt(a04);
   a37=(a37/a04);
@@ -6440,7 +6476,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=sin(a031);
   a035=(a034*a031);
   a036=arg[5]? arg[5][0] : 0;
-  a037=1.0000000000000000e-300;
+  a037=HYBRIDGEN_FLOOR;
   a038=casadi_fmax(a036,a037);
   a038=sqrt(a038);
   a039=(a035/a038);
@@ -9809,7 +9845,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=-2.4534188239275001e-01;
   a079=(a079-a080);
   a070=(a070+a079);
-  a079=1.0000000000000000e-300;
+  a079=HYBRIDGEN_FLOOR;
   a080=casadi_fmax(a070,a079);
   a080=sqrt(a080);
   a061=(a061/a080);
@@ -12728,18 +12764,18 @@ static int ur5_crank_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below UR5_CRANK_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int ur5_crank_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_CRANK_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below UR5_CRANK_TINY_INPUT in magnitude set to 0. */
 static void ur5_crank_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < UR5_CRANK_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all > 0 (NaN is not). */

@@ -28,12 +28,12 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_figure8_dynamics_eval                <= 88 bytes
- *   ur5_figure8_surface_eval                 <= 40 bytes
- *   ur5_figure8_surface_coordinates_eval     <= 56 bytes
- *   ur5_figure8_surface_dynamics_eval        <= 56 bytes
- *   ur5_figure8_cole_control_eval            <= 192 bytes
- *   ur5_figure8_tick_001_eval                <= 192 bytes
+ *   ur5_figure8_dynamics_eval                <= 1040 bytes
+ *   ur5_figure8_surface_eval                 <= 48 bytes
+ *   ur5_figure8_surface_coordinates_eval     <= 448 bytes
+ *   ur5_figure8_surface_dynamics_eval        <= 1520 bytes
+ *   ur5_figure8_cole_control_eval            <= 2064 bytes
+ *   ur5_figure8_tick_001_eval                <= 2096 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_FIGURE8_STATUS_* below. A refusal takes precedence over a
@@ -80,6 +80,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and ur5_figure8.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -109,7 +115,11 @@ extern "C" {
 #define UR5_FIGURE8_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_FIGURE8_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_FIGURE8_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define UR5_FIGURE8_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define UR5_FIGURE8_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define UR5_FIGURE8_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_FIGURE8_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -155,7 +165,7 @@ int ur5_figure8_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_figure8_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_figure8_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1040 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -225,7 +235,7 @@ int ur5_figure8_dynamics_eval_batch(long n, const ur5_figure8_dynamics_in* in, u
 size_t ur5_figure8_dynamics_sizeof(int which);
 
 /* ==== ur5_figure8_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 48 bytes.
  *
  * Inputs:
  *   u[5] surface parameters (r)
@@ -283,7 +293,7 @@ int ur5_figure8_surface_eval_batch(long n, const ur5_figure8_surface_in* in, ur5
 size_t ur5_figure8_surface_sizeof(int which);
 
 /* ==== ur5_figure8_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 448 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -345,7 +355,7 @@ int ur5_figure8_surface_coordinates_eval_batch(long n, const ur5_figure8_surface
 size_t ur5_figure8_surface_coordinates_sizeof(int which);
 
 /* ==== ur5_figure8_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1520 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -420,7 +430,7 @@ int ur5_figure8_surface_dynamics_eval_batch(long n, const ur5_figure8_surface_dy
 size_t ur5_figure8_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_figure8_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 192 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2064 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -554,7 +564,7 @@ int ur5_figure8_cole_control_eval_batch(long n, const ur5_figure8_cole_control_i
 size_t ur5_figure8_cole_control_sizeof(int which);
 
 /* ==== ur5_figure8_tick_001(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, X) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 192 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2096 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -1272,7 +1308,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=-2.4534188239275001e-01;
   a051=(a051-a075);
   a059=(a059+a051);
-  a051=1.0000000000000000e-300;
+  a051=HYBRIDGEN_FLOOR;
   a075=casadi_fmax(a059,a051);
   a075=sqrt(a075);
   a024=(a024/a075);
@@ -2648,7 +2684,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=casadi_sq(a031);
   a037=casadi_sq(a033);
   a036=(a036+a037);
-  a037=1.0000000000000000e-300;
+  a037=HYBRIDGEN_FLOOR;
   a038=casadi_fmax(a036,a037);
   a038=sqrt(a038);
   a035=(a035/a038);
@@ -4703,7 +4739,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=casadi_sq(a21);
   a14=casadi_sq(a22);
   a10=(a10+a14);
-  a14=1.0000000000000000e-300;
+  a14=HYBRIDGEN_FLOOR;
   a01=casadi_fmax(a10,a14);
   a01=sqrt(a01);
   a02=(a02/a01);
@@ -5304,7 +5340,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=-2.4534188239275001e-01;
   a063=(a063-a075);
   a040=(a040+a063);
-  a063=1.0000000000000000e-300;
+  a063=HYBRIDGEN_FLOOR;
   a075=casadi_fmax(a040,a063);
   a075=sqrt(a075);
   a032=(a032/a075);
@@ -6810,7 +6846,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=-2.4534188239275001e-01;
   a063=(a063-a075);
   a040=(a040+a063);
-  a063=1.0000000000000000e-300;
+  a063=HYBRIDGEN_FLOOR;
   a075=casadi_fmax(a040,a063);
   a075=sqrt(a075);
   a032=(a032/a075);
@@ -8368,7 +8404,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a052=casadi_sq(a008);
   a053=casadi_sq(a009);
   a052=(a052+a053);
-  a053=1.0000000000000000e-300;
+  a053=HYBRIDGEN_FLOOR;
   a054=casadi_fmax(a052,a053);
   a054=sqrt(a054);
   a047=(a047/a054);
@@ -22786,7 +22822,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a02+a30);
   a30=casadi_sq(a18);
   a02=(a02+a30);
-  a30=1.0000000000000000e-300;
+  a30=HYBRIDGEN_FLOOR;
   a34=casadi_fmax(a02,a30);
   a34=sqrt(a34);
   a28=(a28/a34);
@@ -23487,7 +23523,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=(a33+a27);
   a27=casadi_sq(a18);
   a33=(a33+a27);
-  a27=1.0000000000000000e-300;
+  a27=HYBRIDGEN_FLOOR;
   a04=casadi_fmax(a33,a27);
   a04=sqrt(a04);
   a28=(a28/a04);
@@ -24421,7 +24457,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03+a06);
   a06=casadi_sq(a40);
   a03=(a03+a06);
-  a06=1.0000000000000000e-300;
+  a06=HYBRIDGEN_FLOOR;
   a30=casadi_fmax(a03,a06);
   a30=sqrt(a30);
   a04=(a04/a30);
@@ -25057,18 +25093,18 @@ static int ur5_parallel_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below UR5_PARALLEL_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int ur5_parallel_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_PARALLEL_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below UR5_PARALLEL_TINY_INPUT in magnitude set to 0. */
 static void ur5_parallel_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < UR5_PARALLEL_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all > 0 (NaN is not). */

@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -2031,7 +2067,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a30);
   a30=1.;
   a24=(a24+a30);
-  a14=1.0000000000000000e-300;
+  a14=HYBRIDGEN_FLOOR;
   a12=casadi_fmax(a24,a14);
   a12=sqrt(a12);
   a41=(a41/a12);
@@ -2458,7 +2494,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a077=(a077+a078);
   a078=casadi_sq(a076);
   a077=(a077+a078);
-  a078=1.0000000000000000e-300;
+  a078=HYBRIDGEN_FLOOR;
   a079=casadi_fmax(a077,a078);
   a079=sqrt(a079);
   a056=(a056/a079);
@@ -6199,7 +6235,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=(a116+a117);
   a117=casadi_sq(a115);
   a116=(a116+a117);
-  a117=1.0000000000000000e-300;
+  a117=HYBRIDGEN_FLOOR;
   a118=casadi_fmax(a116,a117);
   a118=sqrt(a118);
   a094=(a094/a118);
@@ -9648,7 +9684,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a117=(a117+a118);
   a118=casadi_sq(a116);
   a117=(a117+a118);
-  a118=1.0000000000000000e-300;
+  a118=HYBRIDGEN_FLOOR;
   a119=casadi_fmax(a117,a118);
   a119=sqrt(a119);
   a095=(a095/a119);
@@ -12806,18 +12842,18 @@ static int ur5_sphere_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below UR5_SPHERE_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int ur5_sphere_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPHERE_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below UR5_SPHERE_TINY_INPUT in magnitude set to 0. */
 static void ur5_sphere_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < UR5_SPHERE_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all > 0 (NaN is not). */

@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_sphere_numeric_dynamics_eval         <= 88 bytes
- *   ur5_sphere_numeric_surface_eval          <= 72 bytes
- *   ur5_sphere_numeric_surface_dynamics_eval <= 56 bytes
- *   ur5_sphere_numeric_cole_control_eval     <= 192 bytes
+ *   ur5_sphere_numeric_dynamics_eval         <= 1040 bytes
+ *   ur5_sphere_numeric_surface_eval          <= 240 bytes
+ *   ur5_sphere_numeric_surface_dynamics_eval <= 1616 bytes
+ *   ur5_sphere_numeric_cole_control_eval     <= 2000 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPHERE_NUMERIC_STATUS_* below. A refusal takes precedence over a
@@ -78,6 +78,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and ur5_sphere_numeric.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -107,7 +113,11 @@ extern "C" {
 #define UR5_SPHERE_NUMERIC_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_SPHERE_NUMERIC_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_SPHERE_NUMERIC_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_SPHERE_NUMERIC_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define UR5_SPHERE_NUMERIC_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define UR5_SPHERE_NUMERIC_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define UR5_SPHERE_NUMERIC_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_SPHERE_NUMERIC_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -151,7 +161,7 @@ int ur5_sphere_numeric_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_sphere_numeric_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_sphere_numeric_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1040 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -221,7 +231,7 @@ int ur5_sphere_numeric_dynamics_eval_batch(long n, const ur5_sphere_numeric_dyna
 size_t ur5_sphere_numeric_dynamics_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 240 bytes.
  *
  * Inputs:
  *   u[3] surface parameters (r)
@@ -286,7 +296,7 @@ int ur5_sphere_numeric_surface_eval_batch(long n, const ur5_sphere_numeric_surfa
 size_t ur5_sphere_numeric_surface_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 56 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1616 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -361,7 +371,7 @@ int ur5_sphere_numeric_surface_dynamics_eval_batch(long n, const ur5_sphere_nume
 size_t ur5_sphere_numeric_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 192 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2000 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

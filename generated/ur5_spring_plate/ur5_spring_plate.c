@@ -24,6 +24,42 @@ extern "C" {
 
 #include <math.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
+   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
+   newlib lacks) and the floors a float value. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#define sqrt(...) sqrtf(__VA_ARGS__)
+#define sin(...) sinf(__VA_ARGS__)
+#define cos(...) cosf(__VA_ARGS__)
+#define tan(...) tanf(__VA_ARGS__)
+#define asin(...) asinf(__VA_ARGS__)
+#define acos(...) acosf(__VA_ARGS__)
+#define atan(...) atanf(__VA_ARGS__)
+#define atan2(...) atan2f(__VA_ARGS__)
+#define sinh(...) sinhf(__VA_ARGS__)
+#define cosh(...) coshf(__VA_ARGS__)
+#define tanh(...) tanhf(__VA_ARGS__)
+#define asinh(...) asinhf(__VA_ARGS__)
+#define acosh(...) acoshf(__VA_ARGS__)
+#define atanh(...) atanhf(__VA_ARGS__)
+#define exp(...) expf(__VA_ARGS__)
+#define log(...) logf(__VA_ARGS__)
+#define log10(...) log10f(__VA_ARGS__)
+#define log1p(...) log1pf(__VA_ARGS__)
+#define expm1(...) expm1f(__VA_ARGS__)
+#define pow(...) powf(__VA_ARGS__)
+#define fabs(...) fabsf(__VA_ARGS__)
+#define floor(...) floorf(__VA_ARGS__)
+#define ceil(...) ceilf(__VA_ARGS__)
+#define fmod(...) fmodf(__VA_ARGS__)
+#define erf(...) erff(__VA_ARGS__)
+#define copysign(...) copysignf(__VA_ARGS__)
+#define hypot(...) hypotf(__VA_ARGS__)
+#define HYBRIDGEN_FLOOR 1e-30
+#else
+#define HYBRIDGEN_FLOOR 1e-300
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -1643,7 +1679,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=(a2+a4);
   if (res[5]!=0) res[5][0]=a2;
   a2=casadi_fabs(a0);
-  a4=1.0000000000000000e-300;
+  a4=HYBRIDGEN_FLOOR;
   a2=casadi_fmax(a2,a4);
   a0=(a0/a2);
   a3=casadi_fmin(a3,a0);
@@ -2014,7 +2050,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=-2.4534188239275001e-01;
   a038=(a038-a040);
   a064=(a064+a038);
-  a038=1.0000000000000000e-300;
+  a038=HYBRIDGEN_FLOOR;
   a040=casadi_fmax(a064,a038);
   a040=sqrt(a040);
   a061=(a061/a040);
@@ -4113,7 +4149,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a96, a97, a98;
   a00=arg[3]? arg[3][12] : 0;
   a01=arg[3]? arg[3][14] : 0;
-  a02=1.0000000000000000e-300;
+  a02=HYBRIDGEN_FLOOR;
   a03=casadi_fmax(a01,a02);
   a03=sqrt(a03);
   a04=(a00/a03);
@@ -5075,7 +5111,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a25-a00);
   a26=(a21-a26);
   a26=(a01*a26);
-  a27=1.0000000000000000e-300;
+  a27=HYBRIDGEN_FLOOR;
   a28=casadi_fmax(a01,a27);
   a28=sqrt(a28);
   a26=(a26/a28);
@@ -6121,7 +6157,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=-2.4534188239275001e-01;
   a073=(a073-a074);
   a065=(a065+a073);
-  a073=1.0000000000000000e-300;
+  a073=HYBRIDGEN_FLOOR;
   a074=casadi_fmax(a065,a073);
   a074=sqrt(a074);
   a063=(a063/a074);
@@ -9100,7 +9136,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=-2.4534188239275001e-01;
   a073=(a073-a074);
   a065=(a065+a073);
-  a073=1.0000000000000000e-300;
+  a073=HYBRIDGEN_FLOOR;
   a074=casadi_fmax(a065,a073);
   a074=sqrt(a074);
   a063=(a063/a074);
@@ -11874,18 +11910,18 @@ static int ur5_spring_plate_finite(const casadi_real* x, int n) {
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below 1e-100 in magnitude (a subnormal
+/* 1 if some entry of x[0..n) is non-zero and below UR5_SPRING_PLATE_TINY_INPUT in magnitude (a subnormal
    among them). */
 static int ur5_spring_plate_tiny(const casadi_real* x, int n) {
   int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < 1e-100;
+  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPRING_PLATE_TINY_INPUT;
   return any;
 }
 
-/* x[0..n) with every entry below 1e-100 in magnitude set to 0. */
+/* x[0..n) with every entry below UR5_SPRING_PLATE_TINY_INPUT in magnitude set to 0. */
 static void ur5_spring_plate_flush(casadi_real* x, int n) {
   int k;
-  for (k = 0; k < n; ++k) if (fabs(x[k]) < 1e-100) x[k] = 0;
+  for (k = 0; k < n; ++k) if (fabs(x[k]) < UR5_SPRING_PLATE_TINY_INPUT) x[k] = 0;
 }
 
 /* 1 if x[0..n) are all > 0 (NaN is not). */

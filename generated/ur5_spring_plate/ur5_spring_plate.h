@@ -28,13 +28,13 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_spring_plate_dynamics_eval           <= 152 bytes
- *   ur5_spring_plate_environment_eval        <= 104 bytes
- *   ur5_spring_plate_coupled_dynamics_eval   <= 136 bytes
- *   ur5_spring_plate_filter_measures_eval    <= 424 bytes
- *   ur5_spring_plate_environment_coordinates_eval <= 136 bytes
- *   ur5_spring_plate_force_control_eval      <= 320 bytes
- *   ur5_spring_plate_motion_control_eval     <= 320 bytes
+ *   ur5_spring_plate_dynamics_eval           <= 1040 bytes
+ *   ur5_spring_plate_environment_eval        <= 112 bytes
+ *   ur5_spring_plate_coupled_dynamics_eval   <= 1728 bytes
+ *   ur5_spring_plate_filter_measures_eval    <= 1200 bytes
+ *   ur5_spring_plate_environment_coordinates_eval <= 960 bytes
+ *   ur5_spring_plate_force_control_eval      <= 1968 bytes
+ *   ur5_spring_plate_motion_control_eval     <= 2000 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPRING_PLATE_STATUS_* below. A refusal takes precedence over a
@@ -81,6 +81,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and ur5_spring_plate.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -110,7 +116,11 @@ extern "C" {
 #define UR5_SPRING_PLATE_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define UR5_SPRING_PLATE_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_SPRING_PLATE_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define UR5_SPRING_PLATE_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define UR5_SPRING_PLATE_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define UR5_SPRING_PLATE_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define UR5_SPRING_PLATE_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -157,7 +167,7 @@ int ur5_spring_plate_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_spring_plate_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_spring_plate_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 152 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1040 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -227,7 +237,7 @@ int ur5_spring_plate_dynamics_eval_batch(long n, const ur5_spring_plate_dynamics
 size_t ur5_spring_plate_dynamics_sizeof(int which);
 
 /* ==== ur5_spring_plate_environment(s, s_dot, env_params) -> (p, T, T_dot_s_dot, Y, B_E, n_E, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 104 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 112 bytes.
  *
  * Inputs:
  *   s[4] environment coordinates (e): s_D, then s_K
@@ -305,7 +315,7 @@ int ur5_spring_plate_environment_eval_batch(long n, const ur5_spring_plate_envir
 size_t ur5_spring_plate_environment_sizeof(int which);
 
 /* ==== ur5_spring_plate_coupled_dynamics(q, q_dot, s, s_dot, u, env_params) -> (Q, m, Q_hat, m_hat, lambda_A, lambda_R, s_ddot_K, s_ddot_D, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 136 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1728 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -403,7 +413,7 @@ int ur5_spring_plate_coupled_dynamics_eval_batch(long n, const ur5_spring_plate_
 size_t ur5_spring_plate_coupled_dynamics_sizeof(int which);
 
 /* ==== ur5_spring_plate_filter_measures(s, v_m, F_m, W) -> (s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 424 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1200 bytes.
  *
  * Inputs:
  *   s[4] environment coordinates (e): s_D, then s_K
@@ -475,7 +485,7 @@ int ur5_spring_plate_filter_measures_eval_batch(long n, const ur5_spring_plate_f
 size_t ur5_spring_plate_filter_measures_sizeof(int which);
 
 /* ==== ur5_spring_plate_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 136 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 960 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -554,7 +564,7 @@ int ur5_spring_plate_environment_coordinates_eval_batch(long n, const ur5_spring
 size_t ur5_spring_plate_environment_coordinates_sizeof(int which);
 
 /* ==== ur5_spring_plate_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 320 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1968 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -701,7 +711,7 @@ int ur5_spring_plate_force_control_eval_batch(long n, const ur5_spring_plate_for
 size_t ur5_spring_plate_force_control_sizeof(int which);
 
 /* ==== ur5_spring_plate_motion_control(q, q_dot, s, s_dot, lambda_m, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 320 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2000 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

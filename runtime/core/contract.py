@@ -103,6 +103,13 @@ TINY_INPUT = 1e-100
 """Input entries with |x| < TINY_INPUT are read as 0 (flushed in a copy in the workspace): a
 subnormal input slowed a tick 7x (1.9 -> 14 us, issue 13), and no SI quantity of a robot is
 that small; 1e-100 keeps the products of the kernels (at most cubic in any input) normal."""
+PIVOT_FLOOR_SINGLE = 1e-30
+"""PIVOT_FLOOR of the single-precision build (-DHYBRIDGEN_SINGLE_PRECISION: casadi_real =
+float, whose smallest normal is 1.2e-38, so 1e-300 would be 0): its reciprocal, 1e30, stays
+below FLT_MAX (3.4e38)."""
+TINY_INPUT_SINGLE = 1e-12
+"""TINY_INPUT of the single-precision build: the same rule in float, a cube of 1e-12 (1e-36)
+is still normal."""
 
 STATUSES: tuple[Status, ...] = (
     Status(0, "OK", "success"),
@@ -224,6 +231,8 @@ def manifest_entry() -> dict[str, object]:
                        "symmetry_tolerance": SYMMETRY_TOLERANCE,
                        "psd_tolerance": PSD_TOLERANCE, "dt_range": list(DT_RANGE),
                        "tiny_input": TINY_INPUT,
+                       "single_precision": {"pivot_floor": PIVOT_FLOOR_SINGLE,
+                                            "tiny_input": TINY_INPUT_SINGLE},
                        "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE,
                        "residual_tolerance": RESIDUAL_TOLERANCE,
                        "euler_pitch_margin": EULER_PITCH_MARGIN},
@@ -237,7 +246,7 @@ def manifest_entry() -> dict[str, object]:
 __all__ = [
     "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN", "NEAR_SINGULAR_THRESHOLD",
     "ORTHOGONALITY_TOLERANCE", "PSD_TOLERANCE", "RESIDUAL_TOLERANCE", "PIVOT_FLOOR",
-    "PIVOT_THRESHOLD",
+    "PIVOT_FLOOR_SINGLE", "PIVOT_THRESHOLD", "TINY_INPUT_SINGLE",
     "PORT_CHECKS", "SINGULAR_THRESHOLD", "STATUSES", "UNIT_NORM_TOLERANCE",
     "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "TINY_INPUT", "Check", "Status",
     "manifest_entry",
