@@ -12,8 +12,9 @@ changing the generated code):
   -ffinite-math-only (about 70 calls in ``decoupled_control``, 6 % of its time;
   docs/performance.md); where a helper is defined its body must be the one replaced.
 - ``single_precision_hook``: ``-DHYBRIDGEN_SINGLE_PRECISION`` makes casadi_real float, the
-  math calls float (``<tgmath.h>``) and CasADi's PIVOT_FLOOR literals (1e-300, 0 in float) a
-  macro with a float value; double stays the default (examples/cortex_m7, docs/performance.md).
+  math calls their float forms and the contract's constants in the kernels (PIVOT_FLOOR 1e-300,
+  0 in float; ORTHOGONALITY_TOLERANCE 1e-9, below float's rounding) macros with float values;
+  double stays the default (examples/cortex_m7, docs/performance.md).
 - ``ascii``: the paper symbols and equations of the manifest, transliterated for C comments.
 """
 
@@ -102,23 +103,31 @@ _MATH_CALLS = ("sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "si
 _REAL_DEFAULT = "#ifndef casadi_real\n#define casadi_real double\n#endif\n"
 
 
-def single_precision_hook(code: str, pivot_floor: float, floor_single: float) -> str:
+def single_precision_hook(code: str, constants: dict[str, tuple[float, float]]) -> str:
     """The compile-time switch to float before CasADi's ``casadi_real`` default, and each
-    ``pivot_floor`` literal of the kernels as ``HYBRIDGEN_FLOOR`` (``floor_single`` in float)."""
+    literal of ``constants`` (macro name -> (double value, float value)) in the kernels as
+    ``HYBRIDGEN_<name>``, the float value in a float build. A constant's double value must be
+    one no other SX expression of derive/ uses (tests/test_contract.py checks the counts)."""
     if code.count(_REAL_DEFAULT) != 1:
         raise CasadiTextError("single_precision_hook: CasADi's '#ifndef casadi_real' default "
                               "is not in its output once")
     calls = "".join(f"#define {name}(...) {name}f(__VA_ARGS__)\n" for name in _MATH_CALLS)
     hook = ("/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is "
             "float, the\n   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs "
-            "complex functions\n   newlib lacks) and the floors a float value. */\n"
+            "complex functions\n   newlib lacks) and the contract's constants float values "
+            "(docs/performance.md). */\n"
             "#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)\n"
             f"#define casadi_real float\n{calls}"
-            f"#define HYBRIDGEN_FLOOR {floor_single!r}\n#else\n"
-            f"#define HYBRIDGEN_FLOOR {pivot_floor!r}\n#endif\n")
-    literal = f"={pivot_floor:.16e};"
-    return code.replace(_REAL_DEFAULT, hook + _REAL_DEFAULT).replace(literal,
-                                                                     "=HYBRIDGEN_FLOOR;")
+            + "".join(f"#define HYBRIDGEN_{name} {single!r}\n"
+                      for name, (_, single) in constants.items())
+            + "#else\n"
+            + "".join(f"#define HYBRIDGEN_{name} {double!r}\n"
+                      for name, (double, _) in constants.items())
+            + "#endif\n")
+    code = code.replace(_REAL_DEFAULT, hook + _REAL_DEFAULT)
+    for name, (double, _) in constants.items():
+        code = code.replace(f"={double:.16e};", f"=HYBRIDGEN_{name};")
+    return code
 
 
 _ASCII = {

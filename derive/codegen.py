@@ -190,7 +190,9 @@ class CodegenContext:
         entry_points = [reg.fn.name() for reg in self.functions]
         casadi_c = c_text.single_precision_hook(
             c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points)),
-            PIVOT_FLOOR, PIVOT_FLOOR_SINGLE)
+            {"FLOOR": (PIVOT_FLOOR, PIVOT_FLOOR_SINGLE),
+             "ORTHOGONALITY_TOLERANCE": (contract.ORTHOGONALITY_TOLERANCE,
+                                         contract.ORTHOGONALITY_TOLERANCE_SINGLE)})
         context = self._context()
         c_code = self._comment_banner() + casadi_c + "\n" + self._render("task_typed.c.j2",
                                                                           context)

@@ -52,6 +52,14 @@ def assert_carries_the_contract(folder: Path) -> None:
     assert f"#define HYBRIDGEN_FLOOR {contract.PIVOT_FLOOR!r}\n" in source
     assert f"#define HYBRIDGEN_FLOOR {contract.PIVOT_FLOOR_SINGLE!r}\n" in source
     assert f"{contract.PIVOT_FLOOR:.16e}" not in source
+    tol = contract.ORTHOGONALITY_TOLERANCE_SINGLE
+    assert f"#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE {tol!r}\n" in source
+    # The kernels' 1e-9 literals are the orthogonality conditions' (the hook turns every one
+    # into the macro): at least one per function with such an output, none left.
+    conditions = sum(any(p["name"] == "orthogonality" for p in spec["outputs"])
+                     for spec in manifest["functions"].values())
+    assert source.count("=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;") >= conditions
+    assert f"={contract.ORTHOGONALITY_TOLERANCE:.16e};" not in source
     if "_spd(const" in source:
         assert f"!(d >= {contract.PIVOT_THRESHOLD!r} * (a[j + n * j] + shift))" in source
     for spec in manifest["functions"].values():

@@ -26,7 +26,7 @@ extern "C" {
 
 /* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
    C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
-   newlib lacks) and the floors a float value. */
+   newlib lacks) and the contract's constants float values (docs/performance.md). */
 #if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
 #define casadi_real float
 #define sqrt(...) sqrtf(__VA_ARGS__)
@@ -57,8 +57,10 @@ extern "C" {
 #define copysign(...) copysignf(__VA_ARGS__)
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -10232,7 +10234,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=casadi_fmin(a096,a163);
   a118=casadi_fmin(a118,a096);
   if (res[6]!=0) res[6][0]=a118;
-  a118=1.0000000000000001e-09;
+  a118=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a096=0.;
   a163=(a061*a116);
   a079=(a064*a133);

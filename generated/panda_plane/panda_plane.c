@@ -26,7 +26,7 @@ extern "C" {
 
 /* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
    C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
-   newlib lacks) and the floors a float value. */
+   newlib lacks) and the contract's constants float values (docs/performance.md). */
 #if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
 #define casadi_real float
 #define sqrt(...) sqrtf(__VA_ARGS__)
@@ -57,8 +57,10 @@ extern "C" {
 #define copysign(...) copysignf(__VA_ARGS__)
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -7973,7 +7975,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=casadi_fmin(a066,a133);
   a207=casadi_fmin(a207,a066);
   if (res[6]!=0) res[6][0]=a207;
-  a207=1.0000000000000001e-09;
+  a207=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a066=0.;
   a133=(a031*a086);
   a056=(a034*a103);
@@ -14867,7 +14869,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a285=casadi_fmin(a285,a169);
   a150=casadi_fmin(a150,a285);
   if (res[13]!=0) res[13][0]=a150;
-  a150=1.0000000000000001e-09;
+  a150=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a285=(a030*a152);
   a169=(a073*a147);
   a285=(a285-a169);

@@ -26,7 +26,7 @@ extern "C" {
 
 /* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
    C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
-   newlib lacks) and the floors a float value. */
+   newlib lacks) and the contract's constants float values (docs/performance.md). */
 #if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
 #define casadi_real float
 #define sqrt(...) sqrtf(__VA_ARGS__)
@@ -57,8 +57,10 @@ extern "C" {
 #define copysign(...) copysignf(__VA_ARGS__)
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -7761,7 +7763,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=casadi_fmin(a112,a246);
   a140=casadi_fmin(a140,a112);
   if (res[9]!=0) res[9][0]=a140;
-  a140=1.0000000000000001e-09;
+  a140=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a112=0.;
   a246=(a152*a031);
   a160=(a029*a257);
@@ -10658,7 +10660,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041/a060);
   a001=casadi_fmin(a001,a041);
   if (res[5]!=0) res[5][0]=a001;
-  a001=1.0000000000000001e-09;
+  a001=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a041=0.;
   a060=(a000*a003);
   a050=(a007*a127);
@@ -12159,7 +12161,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=casadi_fmin(a060,a126);
   a001=casadi_fmin(a001,a060);
   if (res[2]!=0) res[2][0]=a001;
-  a001=1.0000000000000001e-09;
+  a001=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a060=0.;
   a126=(a000*a128);
   a006=(a007*a125);

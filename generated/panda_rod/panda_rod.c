@@ -26,7 +26,7 @@ extern "C" {
 
 /* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
    C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
-   newlib lacks) and the floors a float value. */
+   newlib lacks) and the contract's constants float values (docs/performance.md). */
 #if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
 #define casadi_real float
 #define sqrt(...) sqrtf(__VA_ARGS__)
@@ -57,8 +57,10 @@ extern "C" {
 #define copysign(...) copysignf(__VA_ARGS__)
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -9145,7 +9147,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=casadi_fmin(a029,a182);
   a029=casadi_fmin(a029,a289);
   if (res[8]!=0) res[8][0]=a029;
-  a029=1.0000000000000001e-09;
+  a029=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a289=0.;
   a182=(a141*a238);
   a300=(a153*a210);
@@ -13975,7 +13977,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=casadi_fmin(a060,a119);
   a201=casadi_fmin(a201,a060);
   if (res[6]!=0) res[6][0]=a201;
-  a201=1.0000000000000001e-09;
+  a201=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a060=0.;
   a119=(a031*a088);
   a056=(a034*a081);
@@ -18604,7 +18606,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=casadi_fmin(a022,a035);
   a001=casadi_fmin(a001,a022);
   if (res[4]!=0) res[4][0]=a001;
-  a001=1.0000000000000001e-09;
+  a001=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a022=0.;
   a035=(a000*a037);
   a031=(a051*a049);
@@ -20431,7 +20433,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a035/a089);
   a002=casadi_fmin(a002,a035);
   if (res[2]!=0) res[2][0]=a002;
-  a002=1.0000000000000001e-09;
+  a002=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a035=(a091*a001);
   a089=(a074*a003);
   a035=(a035+a089);
@@ -26645,7 +26647,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a266=casadi_fmin(a266,a172);
   a150=casadi_fmin(a150,a266);
   if (res[13]!=0) res[13][0]=a150;
-  a150=1.0000000000000001e-09;
+  a150=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a266=(a036*a111);
   a172=(a033*a112);
   a266=(a266-a172);

@@ -26,7 +26,7 @@ extern "C" {
 
 /* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is float, the
    C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs complex functions
-   newlib lacks) and the floors a float value. */
+   newlib lacks) and the contract's constants float values (docs/performance.md). */
 #if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
 #define casadi_real float
 #define sqrt(...) sqrtf(__VA_ARGS__)
@@ -57,8 +57,10 @@ extern "C" {
 #define copysign(...) copysignf(__VA_ARGS__)
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
+#define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -8057,7 +8059,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=casadi_fmin(a060,a119);
   a201=casadi_fmin(a201,a060);
   if (res[7]!=0) res[7][0]=a201;
-  a201=1.0000000000000001e-09;
+  a201=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a060=0.;
   a119=(a031*a088);
   a056=(a034*a081);

@@ -107,6 +107,10 @@ PIVOT_FLOOR_SINGLE = 1e-30
 """PIVOT_FLOOR of the single-precision build (-DHYBRIDGEN_SINGLE_PRECISION: casadi_real =
 float, whose smallest normal is 1.2e-38, so 1e-300 would be 0): its reciprocal, 1e30, stays
 below FLT_MAX (3.4e38)."""
+ORTHOGONALITY_TOLERANCE_SINGLE = 1e-5
+"""ORTHOGONALITY_TOLERANCE of the single-precision build: N and T rounded to float and their
+product summed in float move the cosines by up to about 6 x 6e-8 (float's unit roundoff) = 4e-7;
+1e-9 would refuse every call (measured: INVALID_INPUT on all 256 bench records of tick_000)."""
 TINY_INPUT_SINGLE = 1e-12
 """TINY_INPUT of the single-precision build: the same rule in float, a cube of 1e-12 (1e-36)
 is still normal."""
@@ -231,8 +235,9 @@ def manifest_entry() -> dict[str, object]:
                        "symmetry_tolerance": SYMMETRY_TOLERANCE,
                        "psd_tolerance": PSD_TOLERANCE, "dt_range": list(DT_RANGE),
                        "tiny_input": TINY_INPUT,
-                       "single_precision": {"pivot_floor": PIVOT_FLOOR_SINGLE,
-                                            "tiny_input": TINY_INPUT_SINGLE},
+                       "single_precision": {
+                           "pivot_floor": PIVOT_FLOOR_SINGLE, "tiny_input": TINY_INPUT_SINGLE,
+                           "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE_SINGLE},
                        "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE,
                        "residual_tolerance": RESIDUAL_TOLERANCE,
                        "euler_pitch_margin": EULER_PITCH_MARGIN},
@@ -246,7 +251,7 @@ def manifest_entry() -> dict[str, object]:
 __all__ = [
     "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN", "NEAR_SINGULAR_THRESHOLD",
     "ORTHOGONALITY_TOLERANCE", "PSD_TOLERANCE", "RESIDUAL_TOLERANCE", "PIVOT_FLOOR",
-    "PIVOT_FLOOR_SINGLE", "PIVOT_THRESHOLD", "TINY_INPUT_SINGLE",
+    "PIVOT_FLOOR_SINGLE", "PIVOT_THRESHOLD", "TINY_INPUT_SINGLE", "ORTHOGONALITY_TOLERANCE_SINGLE",
     "PORT_CHECKS", "SINGULAR_THRESHOLD", "STATUSES", "UNIT_NORM_TOLERANCE",
     "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "TINY_INPUT", "Check", "Status",
     "manifest_entry",
