@@ -3,15 +3,17 @@
 # its outputs through semihosting. The input records come from bench/cortex_m7.py, which also
 # runs the same records on the host and compares (python bench/cortex_m7.py --help):
 #
-#   python bench/cortex_m7.py --task panda_rod          inputs, build, run, compare, sizes
-#   make TASK=panda_rod TICK=tick_000 INPUTS=... run    this build and run alone
-#   make ... REAL=float                                 casadi_real = float (single precision)
+#   python bench/cortex_m7.py --tasks panda_rod [--single]   inputs (build/<task>_<real>/
+#                                             inputs.h), build, run, compare, sizes
+#   make TASK=panda_rod TICK=tick_000 run     then this build and run alone (its output on
+#                                             stderr: QEMU's semihosting console)
+#   make ... REAL=float                       casadi_real = float, for fpv5-sp-d16
 #
 # Debian packages: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm.
 TASK ?= panda_rod
 TICK ?= tick_000
 REAL ?= double
-BUILD ?= build/$(TASK)_$(TICK)_$(REAL)
+BUILD ?= build/$(TASK)_$(REAL)
 INPUTS ?= $(BUILD)/inputs.h
 GEN ?= ../../generated/$(TASK)
 
