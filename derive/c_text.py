@@ -1,6 +1,6 @@
 """Post-processing of CasADi's C text: each step checks that it applied.
 
-Three edits only, each of which raises ``CasadiTextError`` if CasADi's output no longer has the
+Four edits only, each of which raises ``CasadiTextError`` if CasADi's output no longer has the
 shape it expects (so that a CasADi upgrade fails ``make codegen`` loudly instead of silently
 changing the generated code):
 
@@ -11,6 +11,10 @@ changing the generated code):
   NaN rule instead of libm's fmax/fmin, which compilers inline only under
   -ffinite-math-only (about 70 calls in ``decoupled_control``, 6 % of its time;
   docs/performance.md); where a helper is defined its body must be the one replaced.
+- ``single_precision_hook``: ``-DHYBRIDGEN_SINGLE_PRECISION`` makes casadi_real float, the
+  math calls their float forms and the contract's constants in the kernels (PIVOT_FLOOR 1e-300,
+  0 in float; ORTHOGONALITY_TOLERANCE 1e-9, below float's rounding) macros with float values;
+  double stays the default (examples/cortex_m7, docs/performance.md).
 - ``ascii``: the paper symbols and equations of the manifest, transliterated for C comments.
 """
 
@@ -88,6 +92,41 @@ def inline_min_max(code: str) -> str:
             raise CasadiTextError(f"inline_min_max: the body of {helper} does not contain "
                                   f"'{call.strip()}' once (has CasADi's output changed?)")
         code = code[:start] + body.replace(call + "\n", inline + "\n") + code[end:]
+    return code
+
+
+_MATH_CALLS = ("sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
+               "asinh", "acosh", "atanh", "exp", "log", "log10", "log1p", "expm1", "pow", "fabs",
+               "floor", "ceil", "fmod", "erf", "copysign", "hypot")
+"""The C99 <math.h> functions CasADi's SX code and the typed interface may call (each has an
+``f`` form)."""
+_REAL_DEFAULT = "#ifndef casadi_real\n#define casadi_real double\n#endif\n"
+
+
+def single_precision_hook(code: str, constants: dict[str, tuple[float, float]]) -> str:
+    """The compile-time switch to float before CasADi's ``casadi_real`` default, and each
+    literal of ``constants`` (macro name -> (double value, float value)) in the kernels as
+    ``HYBRIDGEN_<name>``, the float value in a float build. A constant's double value must be
+    one no other SX expression of derive/ uses (tests/test_contract.py checks the counts)."""
+    if code.count(_REAL_DEFAULT) != 1:
+        raise CasadiTextError("single_precision_hook: CasADi's '#ifndef casadi_real' default "
+                              "is not in its output once")
+    calls = "".join(f"#define {name}(...) {name}f(__VA_ARGS__)\n" for name in _MATH_CALLS)
+    hook = ("/* -DHYBRIDGEN_SINGLE_PRECISION (with -fsingle-precision-constant): casadi_real is "
+            "float, the\n   C99 math calls their float forms (sqrt -> sqrtf; <tgmath.h> needs "
+            "complex functions\n   newlib lacks) and the contract's constants float values "
+            "(docs/performance.md). */\n"
+            "#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)\n"
+            f"#define casadi_real float\n{calls}"
+            + "".join(f"#define HYBRIDGEN_{name} {single!r}\n"
+                      for name, (_, single) in constants.items())
+            + "#else\n"
+            + "".join(f"#define HYBRIDGEN_{name} {double!r}\n"
+                      for name, (double, _) in constants.items())
+            + "#endif\n")
+    code = code.replace(_REAL_DEFAULT, hook + _REAL_DEFAULT)
+    for name, (double, _) in constants.items():
+        code = code.replace(f"={double:.16e};", f"=HYBRIDGEN_{name};")
     return code
 
 

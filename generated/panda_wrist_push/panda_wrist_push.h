@@ -28,8 +28,8 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_wrist_push_dynamics_eval           <= 72 bytes
- *   panda_wrist_push_wrist_control_eval      <= 88 bytes
+ *   panda_wrist_push_dynamics_eval           <= 1312 bytes
+ *   panda_wrist_push_wrist_control_eval      <= 1296 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_WRIST_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -76,6 +76,12 @@
 
 #include <stddef.h>
 
+/* -DHYBRIDGEN_SINGLE_PRECISION (every file that includes this header, and panda_wrist_push.c, with
+   -fsingle-precision-constant): casadi_real is float, for parts with a single-precision FPU
+   only; double is the default. Errors against double: docs/performance.md, "Cortex-M7". */
+#if defined(HYBRIDGEN_SINGLE_PRECISION) && !defined(casadi_real)
+#define casadi_real float
+#endif
 #ifndef casadi_real
 #define casadi_real double
 #endif
@@ -105,7 +111,11 @@ extern "C" {
 #define PANDA_WRIST_PUSH_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_WRIST_PUSH_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
 #define PANDA_WRIST_PUSH_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_WRIST_PUSH_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#else
 #define PANDA_WRIST_PUSH_TINY_INPUT 1e-100  /* input entries below it in magnitude are read as 0 (no subnormal slow-down) */
+#endif
 #define PANDA_WRIST_PUSH_DT_MIN 1e-06  /* s: a range-checked dt below it is INVALID_INPUT */
 #define PANDA_WRIST_PUSH_DT_MAX 0.1  /* s: a range-checked dt above it is INVALID_INPUT */
 #define PANDA_WRIST_PUSH_UNIT_NORM_TOLERANCE 1e-06  /* |c^2 + s^2 - 1| of a continuous joint's q, for tau_safe */
@@ -148,7 +158,7 @@ int panda_wrist_push_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_wrist_push_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_wrist_push_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -218,7 +228,7 @@ int panda_wrist_push_dynamics_eval_batch(long n, const panda_wrist_push_dynamics
 size_t panda_wrist_push_dynamics_sizeof(int which);
 
 /* ==== panda_wrist_push_wrist_control(R_e, v_r, S1, T2, u_m, u_f) -> (f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality, rotation) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 88 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1296 bytes.
  *
  * Inputs:
  *   R_e[3x3, column-major] orientation of the end-effector frame E (3 x 3, world axes; E = the operational frame F at the wrist's rest)
