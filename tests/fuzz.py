@@ -219,6 +219,17 @@ def _stable_force_gains(values: dict, rng: np.random.Generator) -> dict:
     return {**values, "k_p": rng.uniform(0.0, 0.5, np.shape(values["k_p"]))}
 
 
+def _stable_real_gains(values: dict, rng: np.random.Generator) -> dict:
+    """tick_000_real: the force loop's gains as ``_stable_force_gains`` and damping d_f in
+    [0, 0.01] with stiffness k_f = u d_f / dt, u in [0, 1]: inside its sampled region
+    phi d dt < 2 (for phi < 2000 at dt <= 0.1) and k_f dt < 2 d_f."""
+    values = _stable_force_gains(values, rng)
+    d_f = rng.uniform(0.0, 0.01, np.shape(values["d_f"]))
+    dt = float(np.asarray(values["dt"]).reshape(-1)[0])
+    k_f = d_f * rng.uniform(0.0, 1.0, d_f.shape) / dt if np.isfinite(dt) and dt > 0 else d_f
+    return {**values, "d_f": d_f, "k_f": k_f}
+
+
 def _pushing(values: dict, rng: np.random.Generator) -> dict:
     """lambda_d >= 0 (the lambda_d_unilateral condition of a surface with unilateral columns;
     harmless on bilateral ones)."""
@@ -232,6 +243,7 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
                     _complement("S1", "T2")),
     "force_loop": _stable_force_gains,
     "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
+    "tick_000_real": _stable_real_gains,  # and its real-contact tick the damping's region
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
 }

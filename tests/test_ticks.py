@@ -153,7 +153,7 @@ def _refusals_000(task):
     return [
         ("NaN in q_dot (contact)", {"q_dot": np.full(7, np.nan)}),
         ("k_p outside the stability region (force_loop)", {"k_p": np.full(r, 1.5)}),
-        ("singular Lambda_0o (force_loop)", {"Lambda_0o": np.zeros((6, 6))}),
+        ("singular Lambda_0o (force_loop)", {"Lambda_0o": np.diag([1.0] * 5 + [0.0])}),
         ("pulling alpha_d on a unilateral contact (force_loop)",
          {"alpha_d": -np.ones(r)} if task.contact.unilateral else {"dt": np.array([-1.0])}),
         ("asymmetric A (decoupled_control)", {"A": np.eye(6) + np.triu(np.ones((6, 6)), 1)}),

@@ -21,6 +21,7 @@ from . import (
     multifinger,
     parallel_regulation,
     parallel_tracking,
+    real_contact,
     ticks,
     unknown_environment,
 )
@@ -52,7 +53,8 @@ def _registry(*groups: Iterable[Derivation]) -> Registry:
 DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
     constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
-    parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS, ticks.DERIVATIONS)
+    parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS, ticks.DERIVATIONS,
+    real_contact.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:

@@ -379,8 +379,10 @@ def decoupled_inputs(sig: Signature) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX, cs.SX]
 
 def decoupled_stage(osp: OperationalSpace, N: cs.SX, T: cs.SX, Tdb: cs.SX, Phi_e: cs.SX,
                     b_e: cs.SX, A: cs.SX, B: cs.SX, theta_dot_prime_u: cs.SX, f_c_u: cs.SX,
-                    tau_0: cs.SX) -> DecoupledTerms:
-    """``build_decoupled_control``'s terms on the operational-space model ``osp``."""
+                    tau_0: cs.SX, f_c_ff: cs.SX | None = None) -> DecoupledTerms:
+    """``build_decoupled_control``'s terms on the operational-space model ``osp``; ``f_c_ff``
+    (6, in range N): a contact force command added to Omega_f(A) f_c_u unfiltered (the
+    friction compensation of ``real_contact``; None: (21) as it stands)."""
     BN = cs.mtimes(B, N)
     KN = Cholesky(cs.mtimes(N.T, BN))
     theta_dot_prime_cmd = theta_dot_prime_u - cs.mtimes(
@@ -388,6 +390,8 @@ def decoupled_stage(osp: OperationalSpace, N: cs.SX, T: cs.SX, Tdb: cs.SX, Phi_e
     AT = cs.mtimes(A, T)
     KT = Cholesky(cs.mtimes(T.T, AT))
     f_c_cmd = f_c_u - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_c_u)))
+    if f_c_ff is not None:
+        f_c_cmd = f_c_cmd + f_c_ff
     accel = theta_dot_prime_cmd + cs.mtimes(Phi_e, f_c_cmd) + Tdb + b_e
     f = osp.lambda_times(accel + osp.bias) + f_c_cmd
     return DecoupledTerms(osp.torque(f, tau_0), f, theta_dot_prime_cmd, f_c_cmd,
@@ -413,10 +417,11 @@ def build_force_loop(task: Task) -> Derived:
 
     alpha_meas = (N^T Lambda_0o^-1 N)^-1 N^T Lambda_0o^-1 f_meas, i.e. N alpha_meas =
     Omega_f(Lambda_0o) f_meas (every generalized inverse of N gives the same alpha after the
-    filter); e = alpha_d - alpha_meas; z_next = z + dt e; f_c_u = N (alpha_d + k_p e + k_i z_next)
-    (k_p, k_i: per-contact gains, r each); power = theta^T f_meas; power_projected =
-    theta^T Omega_f(Lambda_0o) f_meas (zero while the contacts hold); stability: the gains'
-    condition (``force_loop_stability``); alpha_d >= 0 on a unilateral contact.
+    filter; Lambda_0o = 0, no held object: Omega_f(1), ``force_filter``); e = alpha_d -
+    alpha_meas; z_next = z + dt e; f_c_u = N (alpha_d + k_p e + k_i z_next) (k_p, k_i:
+    per-contact gains, r each); power = theta^T f_meas; power_projected = theta^T
+    Omega_f(Lambda_0o) f_meas (zero while the contacts hold); stability: the gains' condition
+    (``force_loop_stability``); alpha_d >= 0 on a unilateral contact.
     """
     sig = Signature("force_loop")
     f_meas = sig.input("f_meas", 6, PORT_F_MEAS)
@@ -458,7 +463,8 @@ def force_loop_inputs(sig: Signature, task: Task) -> tuple[cs.SX, ...]:
     (6 x 6), alpha_d, z, k_p, k_i (r each; alpha_d >= 0 on a unilateral contact), dt."""
     r = _rank(task)
     L0o = sig.input("Lambda_0o", 6, 6, Port(_LAMBDA, "Λ_0o", "Fig. 5, 000", "spatial inertia "
-                                            "of the held object, LWA at the operational frame",
+                                            "of the held object, LWA at the operational frame "
+                                            "(SPD, or 0: no held object, filter Omega_f(1))",
                                             frame=LWA, checks=("symmetric",)))
     unilateral = _contact(task).unilateral
     alpha_d = sig.input("alpha_d", r, Port(
@@ -479,19 +485,29 @@ def force_loop_inputs(sig: Signature, task: Task) -> tuple[cs.SX, ...]:
     return L0o, alpha_d, z, k_p, k_i, dt
 
 
+def force_filter(N: cs.SX, L0o: cs.SX, f_meas: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(alpha_meas, pivot_ratio): Fig. 5's filter, N alpha_meas = Omega_f(W) f_meas with
+    W = Lambda_0o, or W = 1 where Lambda_0o = 0 exactly ("no held object": there is no
+    inertial wrench Lambda_0o thetadot to remove, and Omega_f(1) = N (N^T N)^-1 N^T removes
+    range T, which holds the tangential friction of a contact at o; docs/real-contact.md).
+    pivot_ratio: of W and N^T W^-1 N (a nonzero singular Lambda_0o stays SINGULAR)."""
+    empty = cs.mmax(cs.fabs(cs.vec(L0o))) == 0
+    W = cs.if_else(empty, cs.SX.eye(6), L0o)
+    obj = Cholesky(W)
+    G = obj.solve(N)  # W^-1 N
+    K = Cholesky(cs.mtimes(N.T, G))
+    return K.solve(cs.mtimes(G.T, f_meas)), min_ratio(obj.pivot_ratio, K.pivot_ratio)
+
+
 def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d: cs.SX,
                      z: cs.SX, k_p: cs.SX, k_i: cs.SX, dt: cs.SX) -> ForceLoopTerms:
     """``build_force_loop``'s terms for the contact normals N and relative velocity theta."""
-    obj = Cholesky(L0o)
-    G = obj.solve(N)  # Lambda_0o^-1 N
-    K = Cholesky(cs.mtimes(N.T, G))
-    alpha_meas = K.solve(cs.mtimes(G.T, f_meas))
+    alpha_meas, pivot_ratio = force_filter(N, L0o, f_meas)
     e = alpha_d - alpha_meas
     z_next = z + dt * e
     return ForceLoopTerms(alpha_meas, cs.mtimes(N, alpha_d + k_p * e + k_i * z_next), z_next,
                           cs.dot(theta, f_meas), cs.dot(theta, cs.mtimes(N, alpha_meas)),
-                          min_ratio(obj.pivot_ratio, K.pivot_ratio),
-                          force_loop_stability(k_p, k_i, dt))
+                          pivot_ratio, force_loop_stability(k_p, k_i, dt))
 
 
 def force_loop_outputs(sig: Signature, fl: ForceLoopTerms) -> None:

@@ -440,7 +440,7 @@ size_t panda_rod_franka_decoupled_control_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
  *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
- *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame
+ *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame (SPD, or 0: no held object, filter Omega_f(1))
  *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
  *       checked: symmetric
  *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)
@@ -519,7 +519,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[63];
+  casadi_real w[64];
 } panda_rod_franka_force_loop_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -59,12 +59,37 @@ K_P, K_V, TAU_0 = 400.0, 40.0, 5.0  # s^-2, s^-1, N m s/rad (joint damping in th
 FORCE_KP, FORCE_KI = 0.2, 5.0  # 1, 1/s (000 Fig. 5's loop and the OSC's force PI)
 IMPEDANCE_K = np.array([3000.0] * 3 + [150.0] * 3)  # N/m, N m/rad
 IMPEDANCE_D = np.array([100.0] * 3 + [5.0] * 3)  # N s/m, N m s/rad
-# force_loop needs a held object's inertia (Lambda_0o SPD; zero is SINGULAR): the pad's nominal
-# one, a 10 g point at the frame's origin (kg, kg m^2); block-diagonal, so Omega_f(Lambda_0o)
-# takes the force along z and the couples about x, y of f_meas as they are.
+# The paper's law as first measured: the pad's nominal inertia, a 10 g point at the frame's
+# origin (kg, kg m^2), as Lambda_0o (zero, no held object, is accepted since; the real tick
+# uses it); block-diagonal, so Omega_f(Lambda_0o) takes the force along z and the couples
+# about x, y of f_meas as they are.
 PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
+# tick_000_real (docs/real-contact.md): damping on the normal velocity and on the tilt rates,
+# stiffness on the tilts about the touchdown orientation (none along the normal, where the
+# force is controlled), integrator bounds (10 N and 0.5 N m of integral action at k_i = 5),
+# the whole measured tangential wrench compensated, no held object (Lambda_0o = 0).
+REAL_D = np.array([50.0, 40.0, 40.0])  # N s/m, N m s/rad, N m s/rad
+REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
+REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
+REAL_K_T = 1.0
+# Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE the
+# displacement along the normal, integrated from w = n^T theta, is compared with the contact's
+# deflection at the desired force, c F_D; beyond it no elastic contact explains the missing
+# force and the contact is lost (held = 0) until the force exceeds TOUCH again. c: MuJoCo's
+# soft contact measured under 10 N (0.094 mm penetration at solref 0.02 s), its stiffness
+# scaling as 1 / solref[0]^2 (stiff: 100 times stiffer); LOSS_FLOOR is added to c F_D: the
+# pad bounces by up to 0.08 mm while sliding with friction (measured, both contacts), which
+# is not a loss.
+LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
+COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
+
+
+def compliance(table: Table) -> float:
+    """The pad-table contact's normal compliance c (m/N): COMPLIANCE scaled by
+    (solref[0] / 0.02 s)^2."""
+    return COMPLIANCE * (table.solref[0] / 0.02) ** 2
 WINDOW = 20  # ticks: the 20 ms mean of the normal force
-CONTROLLERS = ("generated", "osc", "impedance")
+CONTROLLERS = ("generated", "real", "osc", "impedance")
 SCENES = {
     "mu=0": Table(mu=0.0),
     "mu=0, +0.5 kg payload": Table(mu=0.0, payload=0.5),
@@ -221,6 +246,10 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     log = Log()
     zeros6, zeros66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
     refusals = 0
+    held, drift = True, 0.0  # the contact-loss rule's state (R4): held, m moved at low force
+    deflection = compliance(table) * F_D + LOSS_FLOOR  # m: the loss threshold (R4)
+    p_prev = p0
+    losses = 0
     steps = int(round(total / DT))
     f_meas = zeros6
     for k in range(steps):
@@ -250,7 +279,29 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             f_d = 0.0
             phase = "approach"
         e = np.concatenate([p_d - p, pin.log3(R0 @ R.T)])
-        if controller == "generated":
+        if phase != "approach":
+            if f_n < LOSS_FORCE:
+                drift += float(n @ (p - p_prev))
+                if held and abs(drift) > deflection:
+                    held, losses = False, losses + 1
+            else:
+                drift = 0.0
+                held = held or f_n > TOUCH
+        if controller == "real" and phase != "approach":
+            c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+            u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+            try:
+                out = module["tick_000_real"](
+                    q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
+                    alpha_d=np.array([f_d, 0.0, 0.0]), z=z, k_p=np.full(r, FORCE_KP),
+                    k_i=np.full(r, FORCE_KI), dt=np.array([DT]), Phi_e=zeros66, b_e=zeros6,
+                    A=eye6, B=eye6, theta_dot_prime_u=u, tau_0=-TAU_0 * x.v, e_x=e, d_f=REAL_D,
+                    k_f=REAL_K, z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
+                    held=np.full(r, float(held)))
+                z, tau = out["z_next"], out["tau"]
+            except StatusError as err:
+                tau, refusals = err.kept["tau_safe"], refusals + 1
+        elif controller in ("generated", "real"):
             if phase == "approach":
                 dyn = module["dynamics"](q=x.q, q_dot=x.v)
                 theta = dyn["J"] @ x.v
@@ -294,12 +345,15 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
         log.add(t=t, phase=phase, f_n=f_n, f_d=f_d, f_meas=f_meas, path_error=np.linalg.norm(e_t),
-                tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau)
+                tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau,
+                held=float(held), z=z.copy(), drift=drift)
         if not np.all(np.isfinite(tau)) or tilt > np.pi / 4 or float(n @ (p0 - p)) > 0.05:
             break
         plant.step(tau)
+        p_prev = p
     run = Run(controller, scene, log)
     run.figures = figures(log, refusals, touchdown.get("t"))
+    run.figures["losses"] = float(losses)
     return run
 
 
