@@ -65,8 +65,10 @@ IMPEDANCE_D = np.array([100.0] * 3 + [5.0] * 3)  # N s/m, N m s/rad
 # about x, y of f_meas as they are.
 PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # tick_000_real (docs/real-contact.md): damping on the normal velocity and on the tilt rates,
-# stiffness on the tilts about the touchdown orientation (none along the normal, where the
-# force is controlled), integrator bounds (10 N and 0.5 N m of integral action at k_i = 5),
+# stiffness on the tilts about the table's orientation (none along the normal, where the
+# force is controlled), ramped in with the desired force (the couple a face resists grows
+# with its normal force; full stiffness at touchdown turned a sagging payload's 0.03 degrees
+# into a 10.8 N spike), integrator bounds (10 N and 0.5 N m of integral action at k_i = 5),
 # the whole measured tangential wrench compensated, no held object (Lambda_0o = 0).
 REAL_D = np.array([50.0, 40.0, 40.0])  # N s/m, N m s/rad, N m s/rad
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
@@ -224,9 +226,16 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 
 
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
-          scene: str = "", duration: float | None = None) -> Run:
+          scene: str = "", duration: float | None = None,
+          drop: tuple[float, float] | None = None) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
-    (s) cuts the run short. Returns the run with its figures."""
+    (s) cuts the run short; ``drop`` = (t, depth): the table top moves ``depth`` m away from the
+    pad t s into the slide (a contact loss). Returns the run with its figures.
+
+    ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
+    called (its integrator stays frozen) and the approach law takes the pad from where the
+    contact was lost towards the table at DESCENT, the path and the orientation held; at the
+    force TOUCH the tick resumes with held = 1."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     plant = plant_for(task, dataclasses.replace(table, gap=GAP))
@@ -248,7 +257,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     refusals = 0
     held, drift = True, 0.0  # the contact-loss rule's state (R4): held, m moved at low force
     deflection = compliance(table) * F_D + LOSS_FLOOR  # m: the loss threshold (R4)
-    p_prev = p0
+    p_prev, t_lost, p_lost = p0, 0.0, p0
+    dropped = drop is None
     losses = 0
     steps = int(round(total / DT))
     f_meas = zeros6
@@ -283,20 +293,32 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             if f_n < LOSS_FORCE:
                 drift += float(n @ (p - p_prev))
                 if held and abs(drift) > deflection:
-                    held, losses = False, losses + 1
+                    held, losses, t_lost, p_lost = False, losses + 1, t, p.copy()
             else:
                 drift = 0.0
                 held = held or f_n > TOUCH
-        if controller == "real" and phase != "approach":
+        if not dropped and phase != "approach" and t_s >= drop[0]:  # type: ignore[index]
+            plant.mj.geom_pos[plant.table_geom] += n * drop[1]  # type: ignore[index]
+            dropped = True
+        if controller == "real" and phase != "approach" and not held:
+            dyn = module["dynamics"](q=x.q, q_dot=x.v)
+            theta = dyn["J"] @ x.v
+            p_m = p_d + n * (n @ (p_lost - p_d) + DESCENT * (t - t_lost))
+            v_m = v_d + np.concatenate([n * DESCENT, np.zeros(3)])
+            tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
+                       a_d + K_V * (v_m - theta) + K_P * np.concatenate([p_m - p, e[3:]]),
+                       zeros6, x.v)
+        elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
             try:
                 out = module["tick_000_real"](
                     q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
-                    alpha_d=np.array([f_d, 0.0, 0.0]), z=z, k_p=np.full(r, FORCE_KP),
-                    k_i=np.full(r, FORCE_KI), dt=np.array([DT]), Phi_e=zeros66, b_e=zeros6,
-                    A=eye6, B=eye6, theta_dot_prime_u=u, tau_0=-TAU_0 * x.v, e_x=e, d_f=REAL_D,
-                    k_f=REAL_K, z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
+                    alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
+                    k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
+                    Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
+                    tau_0=-TAU_0 * x.v, e_x=e, d_f=REAL_D, k_f=REAL_K * f_d / F_D,
+                    z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
                     held=np.full(r, float(held)))
                 z, tau = out["z_next"], out["tau"]
             except StatusError as err:
@@ -354,7 +376,31 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     run = Run(controller, scene, log)
     run.figures = figures(log, refusals, touchdown.get("t"))
     run.figures["losses"] = float(losses)
+    if drop is not None:
+        run.figures.update(drop_figures(log, drop[0]))
     return run
+
+
+def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
+    """After a table drop ``t_drop`` s into the slide: the largest normal force (N), the time
+    from the drop until the normal force's 20 ms mean, once below F_D / 2, is back above it
+    (s; NaN if never) and the largest |z| of the normal force's integrator (N s; the OSC's own
+    integrator is not logged: 0)."""
+    t = log["t"]
+    after = np.zeros(t.size, bool)
+    start = np.flatnonzero((log["phase"] == "line"))
+    if start.size:
+        after = t >= t[start[0]] + t_drop
+    f_n = log["f_n"]
+    f_mean = np.convolve(f_n, np.ones(WINDOW) / WINDOW, mode="full")[:f_n.size]
+    low = np.flatnonzero(after & (f_mean < F_D / 2))
+    back = np.flatnonzero(after & (f_mean > F_D / 2) & (np.arange(t.size) > (
+        low[0] if low.size else t.size)))
+    t_0 = t[after][0] if after.any() else float("nan")
+    return {"drop_peak_force": float(f_n[after].max()) if after.any() else float("nan"),
+            "drop_recovery": float(t[back[0]] - t_0) if back.size else float("nan"),
+            "drop_z_peak": float(np.abs(np.array(log["z"])[after, 0]).max())
+            if after.any() else float("nan")}
 
 
 def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
@@ -428,9 +474,32 @@ def markdown(runs: list[Run]) -> str:
     return "\n".join(lines)
 
 
+DROP = (0.2, 0.003)  # s into the slide, m: the table top drops 3 mm (a contact loss)
+DROP_HORIZON = 2.0  # s simulated: touchdown at ~0.5 s, 0.8 s of the line
+
+
+def drop_markdown(module: GeneratedModule, task: Task, scenes: tuple[str, ...] = (
+        "mu=0", "mu=0.3", "mu=1 (MuJoCo's default)"),
+                  controllers: tuple[str, ...] = CONTROLLERS) -> str:
+    """The contact-loss runs (``DROP`` on the line, ``DROP_HORIZON`` s) as a table: per cell
+    the largest normal force after the drop (N), the recovery time (s, ``drop_figures``), the
+    largest |z| (N s), the largest tilt (degrees) and the slide time covered (s)."""
+    lines = ["| scene | " + " | ".join(controllers) + " |", "|---|" + "---|" * len(controllers)]
+    for scene in scenes:
+        cells = []
+        for c in controllers:
+            f = slide(module, task, c, SCENES[scene], scene, DROP_HORIZON, DROP).figures
+            cells.append(f"{f['drop_peak_force']:.1f} N, {f['drop_recovery']:.3f} s, "
+                         f"|z| {f['drop_z_peak']:.2f} N s, tilt "
+                         f"{np.degrees(f['tilt_max']):.2f} deg, {f['slide_time']:.2f} s")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_contact``: the full table on
-    generated/panda_plane, printed as markdown (about a minute)."""
+    generated/panda_plane and the contact-loss runs, printed as markdown (about three
+    minutes)."""
     from ...derive.task import load_task
     from ..core import load
 
@@ -439,6 +508,7 @@ def main() -> None:
     runs = table(load(root / "generated" / "panda_plane"), task,
                  progress=lambda r: print(r.scene, r.controller, r.figures, flush=True))
     print(markdown(runs))
+    print(drop_markdown(load(root / "generated" / "panda_plane"), task))
 
 
 if __name__ == "__main__":
