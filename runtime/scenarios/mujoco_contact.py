@@ -388,7 +388,7 @@ def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
     integrator is not logged: 0)."""
     t = log["t"]
     after = np.zeros(t.size, bool)
-    start = np.flatnonzero((log["phase"] == "line"))
+    start = np.flatnonzero(log["phase"] == "line")
     if start.size:
         after = t >= t[start[0]] + t_drop
     f_n = log["f_n"]
