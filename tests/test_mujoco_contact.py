@@ -180,3 +180,12 @@ def test_contact_loss_is_handed_over(panda_plane):
         "drop_z_peak"], (real, paper)
     assert np.degrees(real["tilt_max"]) < 0.2 and real["slide_time"] == pytest.approx(
         0.8, abs=2e-3), real
+
+
+def test_plot_runs_writes_a_labelled_figure(panda_plane, tmp_path):
+    """plot_runs writes a PNG (> 10 kB) for two short runs (0.8 s: touchdown and press)."""
+    task, module = panda_plane
+    runs = [mc.slide(module, task, c, mc.SCENES["mu=0.3"], "mu=0.3", 0.8)
+            for c in ("generated", "real")]
+    path = mc.plot_runs(runs, tmp_path / "mu03.png", "mu = 0.3")
+    assert path.stat().st_size > 10_000

@@ -35,6 +35,7 @@ and the largest force above 10 N while pressing (the touchdown overshoot, N).
 from __future__ import annotations
 
 import dataclasses
+import sys
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -474,6 +475,47 @@ def markdown(runs: list[Run]) -> str:
     return "\n".join(lines)
 
 
+def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
+    """One scene's runs against time from touchdown: the normal force's 20 ms mean against
+    f_d (N), the path error along the table (mm) and the tilt from the table normal (degrees,
+    log scale), with the press, line, pause and circle phases shaded; a PNG at ``path``."""
+    from .plots import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    shades = {"press": "0.92", "pause": "0.92"}
+    for run in runs:
+        log = run.log
+        t, phase = log["t"], log["phase"]
+        contact = np.flatnonzero(phase != "approach")
+        if not contact.size:
+            continue
+        t0 = t[contact[0]]
+        f_mean = np.convolve(log["f_n"], np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
+        keep = t >= t0
+        axes[0].plot(t[keep] - t0, f_mean[keep], label=run.controller, lw=1)
+        axes[1].plot(t[keep] - t0, 1e3 * log["path_error"][keep], lw=1)
+        axes[2].semilogy(t[keep] - t0, np.maximum(np.degrees(log["tilt"][keep]), 1e-4), lw=1)
+    first = max(runs, key=lambda r: r.log["t"].size).log  # the longest run's phases
+    t0 = first["t"][np.flatnonzero(first["phase"] != "approach")[0]]
+    for name, shade in shades.items():
+        where = np.flatnonzero(first["phase"] == name)
+        for ax in axes:
+            if where.size:
+                ax.axvspan(first["t"][where[0]] - t0, first["t"][where[-1]] - t0, color=shade,
+                           label=f"{name} (shaded)" if ax is axes[0] else None)
+    axes[0].axhline(F_D, color="k", ls=":", lw=0.8, label="f_d = 10 N")
+    axes[0].set_ylabel("normal force, 20 ms mean (N)")
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[1].set_ylabel("path error (mm)")
+    axes[2].axhline(1.0, color="r", ls=":", lw=0.8, label="1 degree")
+    axes[2].legend(fontsize=8)
+    axes[2].set_ylabel("tilt (degrees)")
+    axes[2].set_xlabel("time from touchdown (s); line, then circle, after the press")
+    axes[0].set_title(title)
+    return save_figure(fig, path)
+
+
 DROP = (0.2, 0.003)  # s into the slide, m: the table top drops 3 mm (a contact loss)
 DROP_HORIZON = 2.0  # s simulated: touchdown at ~0.5 s, 0.8 s of the line
 
@@ -497,9 +539,9 @@ def drop_markdown(module: GeneratedModule, task: Task, scenes: tuple[str, ...] =
 
 
 def main() -> None:
-    """``python -m hybridgen.runtime.scenarios.mujoco_contact``: the full table on
+    """``python -m hybridgen.runtime.scenarios.mujoco_contact [FOLDER]``: the full table on
     generated/panda_plane and the contact-loss runs, printed as markdown (about three
-    minutes)."""
+    minutes); with FOLDER, one figure per scene (``plot_runs``) written there."""
     from ...derive.task import load_task
     from ..core import load
 
@@ -508,6 +550,11 @@ def main() -> None:
     runs = table(load(root / "generated" / "panda_plane"), task,
                  progress=lambda r: print(r.scene, r.controller, r.figures, flush=True))
     print(markdown(runs))
+    if len(sys.argv) > 1:  # a folder: one figure per scene
+        for k, scene in enumerate(SCENES):
+            print(plot_runs([r for r in runs if r.scene == scene], Path(sys.argv[1]) /
+                            f"mujoco_{k}.png", f"panda_plane on MuJoCo, {scene}: "
+                            "paper 000 (generated), tick_000_real (real), baselines"))
     print(drop_markdown(load(root / "generated" / "panda_plane"), task))
 
 
