@@ -69,8 +69,9 @@ def real_inputs(sig: Signature, task: Task) -> tuple[cs.SX, ...]:
                                    "measured tangential wrench compensated (0: (21), 1: all)",
                                    checks=("range",), bounds=(0.0, 1.0)))
     held = sig.input("held", r, Port("1", "h", "docs/real-contact.md (R2)", "1 while the "
-                                     "contact along column i holds, 0 once lost (the PI stops, "
-                                     "the integrator freezes)", frame=_ON_N,
+                                     "contact along column i holds, 0 once lost (the "
+                                     "proportional term stops, the integrator freezes)",
+                                     frame=_ON_N,
                                      checks=("range",), bounds=(0.0, 1.0)))
     return e_x, d_f, k_f, z_max, k_t, held
 

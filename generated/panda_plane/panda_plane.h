@@ -767,7 +767,7 @@ size_t panda_plane_tick_000_sizeof(int which);
  *   k_t[1] share of the measured tangential wrench compensated (0: (21), 1: all)
  *       unit 1; symbol k_t; docs/real-contact.md (R3)
  *       checked: range
- *   held[3] 1 while the contact along column i holds, 0 once lost (the PI stops, the integrator freezes)
+ *   held[3] 1 while the contact along column i holds, 0 once lost (the proportional term stops, the integrator freezes)
  *       unit 1; frame: coordinates on the columns of N; symbol h; docs/real-contact.md (R2)
  *       checked: range
  * Outputs:
