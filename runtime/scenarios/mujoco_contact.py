@@ -99,6 +99,7 @@ SCENES = {
     "mu=0.3": Table(mu=0.3),
     "mu=0.3, stiff contact": Table(mu=0.3, stiff=True),
     "mu=1 (MuJoCo's default)": Table(mu=1.0),
+    "mu=1, stiff contact": Table(mu=1.0, stiff=True),
 }
 
 
