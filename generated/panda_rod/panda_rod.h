@@ -32,11 +32,11 @@
  *   panda_rod_contact_eval                   <= 784 bytes
  *   panda_rod_contact_dynamics_eval          <= 3104 bytes
  *   panda_rod_decoupled_control_eval         <= 2720 bytes
- *   panda_rod_force_loop_eval                <= 592 bytes
+ *   panda_rod_force_loop_eval                <= 624 bytes
  *   panda_rod_projections_eval               <= 1504 bytes
  *   panda_rod_projections_general_eval       <= 832 bytes
  *   panda_rod_complement_eval                <= 272 bytes
- *   panda_rod_tick_000_eval                  <= 3136 bytes
+ *   panda_rod_tick_000_eval                  <= 3168 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -558,7 +558,7 @@ int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_con
 size_t panda_rod_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 592 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 624 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -567,7 +567,7 @@ size_t panda_rod_decoupled_control_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
  *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
- *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame
+ *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame (SPD, or 0: no held object, filter Omega_f(1))
  *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
  *       checked: symmetric
  *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)
@@ -646,7 +646,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[63];
+  casadi_real w[64];
 } panda_rod_force_loop_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -883,7 +883,7 @@ int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, p
 size_t panda_rod_complement_sizeof(int which);
 
 /* ==== panda_rod_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3136 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3168 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -894,7 +894,7 @@ size_t panda_rod_complement_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_e; (14), 000
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f'_meas; Fig. 5, 000
- *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame
+ *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame (SPD, or 0: no held object, filter Omega_f(1))
  *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
  *       checked: symmetric
  *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)

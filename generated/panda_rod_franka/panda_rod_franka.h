@@ -31,7 +31,7 @@
  *   panda_rod_franka_dynamics_eval           <= 1312 bytes
  *   panda_rod_franka_contact_eval            <= 784 bytes
  *   panda_rod_franka_decoupled_control_eval  <= 2704 bytes
- *   panda_rod_franka_force_loop_eval         <= 592 bytes
+ *   panda_rod_franka_force_loop_eval         <= 624 bytes
  *   panda_rod_franka_payload_eval            <= 256 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -441,7 +441,7 @@ int panda_rod_franka_decoupled_control_eval_batch(long n, const panda_rod_franka
 size_t panda_rod_franka_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_franka_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 592 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 624 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -450,7 +450,7 @@ size_t panda_rod_franka_decoupled_control_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
  *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
- *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame
+ *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame (SPD, or 0: no held object, filter Omega_f(1))
  *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
  *       checked: symmetric
  *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)
@@ -529,7 +529,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[63];
+  casadi_real w[64];
 } panda_rod_franka_force_loop_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -35,6 +35,7 @@ and the largest force above 10 N while pressing (the touchdown overshoot, N).
 from __future__ import annotations
 
 import dataclasses
+import sys
 import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -59,18 +60,46 @@ K_P, K_V, TAU_0 = 400.0, 40.0, 5.0  # s^-2, s^-1, N m s/rad (joint damping in th
 FORCE_KP, FORCE_KI = 0.2, 5.0  # 1, 1/s (000 Fig. 5's loop and the OSC's force PI)
 IMPEDANCE_K = np.array([3000.0] * 3 + [150.0] * 3)  # N/m, N m/rad
 IMPEDANCE_D = np.array([100.0] * 3 + [5.0] * 3)  # N s/m, N m s/rad
-# force_loop needs a held object's inertia (Lambda_0o SPD; zero is SINGULAR): the pad's nominal
-# one, a 10 g point at the frame's origin (kg, kg m^2); block-diagonal, so Omega_f(Lambda_0o)
-# takes the force along z and the couples about x, y of f_meas as they are.
+# The paper's law as first measured: the pad's nominal inertia, a 10 g point at the frame's
+# origin (kg, kg m^2), as Lambda_0o (zero, no held object, is accepted since; the real tick
+# uses it); block-diagonal, so Omega_f(Lambda_0o) takes the force along z and the couples
+# about x, y of f_meas as they are.
 PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
+# tick_000_real (docs/real-contact.md): damping on the normal velocity and on the tilt rates,
+# stiffness on the tilts about the table's orientation (none along the normal, where the
+# force is controlled), ramped in with the desired force (the couple a face resists grows
+# with its normal force; full stiffness at touchdown turned a sagging payload's 0.03 degrees
+# into a 10.8 N spike), integrator bounds (10 N and 0.5 N m of integral action at k_i = 5),
+# the whole measured tangential wrench compensated, no held object (Lambda_0o = 0).
+REAL_D = np.array([50.0, 40.0, 40.0])  # N s/m, N m s/rad, N m s/rad
+REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
+REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
+REAL_K_T = 1.0
+# Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE the
+# displacement along the normal, integrated from w = n^T theta, is compared with the contact's
+# deflection at the desired force, c F_D; beyond it no elastic contact explains the missing
+# force and the contact is lost (held = 0) until the force exceeds TOUCH again. c: MuJoCo's
+# soft contact measured under 10 N (0.094 mm penetration at solref 0.02 s), its stiffness
+# scaling as 1 / solref[0]^2 (stiff: 100 times stiffer); LOSS_FLOOR is added to c F_D: the
+# pad bounces by up to 0.08 mm while sliding with friction (measured, both contacts), which
+# is not a loss.
+LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
+COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
+
+
+def compliance(table: Table) -> float:
+    """The pad-table contact's normal compliance c (m/N): COMPLIANCE scaled by
+    (solref[0] / 0.02 s)^2."""
+    return COMPLIANCE * (table.solref[0] / 0.02) ** 2
 WINDOW = 20  # ticks: the 20 ms mean of the normal force
-CONTROLLERS = ("generated", "osc", "impedance")
+CONTROLLERS = ("generated", "real", "osc", "impedance")
 SCENES = {
     "mu=0": Table(mu=0.0),
     "mu=0, +0.5 kg payload": Table(mu=0.0, payload=0.5),
     "mu=0.3": Table(mu=0.3),
     "mu=0.3, stiff contact": Table(mu=0.3, stiff=True),
     "mu=1 (MuJoCo's default)": Table(mu=1.0),
+    "mu=1, stiff contact": Table(mu=1.0, stiff=True),
 }
 
 
@@ -199,9 +228,16 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 
 
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
-          scene: str = "", duration: float | None = None) -> Run:
+          scene: str = "", duration: float | None = None,
+          drop: tuple[float, float] | None = None) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
-    (s) cuts the run short. Returns the run with its figures."""
+    (s) cuts the run short; ``drop`` = (t, depth): the table top moves ``depth`` m away from the
+    pad t s into the slide (a contact loss). Returns the run with its figures.
+
+    ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
+    called (its integrator stays frozen) and the approach law takes the pad from where the
+    contact was lost towards the table at DESCENT, the path and the orientation held; at the
+    force TOUCH the tick resumes with held = 1."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     plant = plant_for(task, dataclasses.replace(table, gap=GAP))
@@ -221,6 +257,11 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     log = Log()
     zeros6, zeros66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
     refusals = 0
+    held, drift = True, 0.0  # the contact-loss rule's state (R4): held, m moved at low force
+    deflection = compliance(table) * F_D + LOSS_FLOOR  # m: the loss threshold (R4)
+    p_prev, t_lost, p_lost = p0, 0.0, p0
+    dropped = drop is None
+    losses = 0
     steps = int(round(total / DT))
     f_meas = zeros6
     for k in range(steps):
@@ -250,7 +291,41 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             f_d = 0.0
             phase = "approach"
         e = np.concatenate([p_d - p, pin.log3(R0 @ R.T)])
-        if controller == "generated":
+        if phase != "approach":
+            if f_n < LOSS_FORCE:
+                drift += float(n @ (p - p_prev))
+                if held and abs(drift) > deflection:
+                    held, losses, t_lost, p_lost = False, losses + 1, t, p.copy()
+            else:
+                drift = 0.0
+                held = held or f_n > TOUCH
+        if not dropped and phase != "approach" and t_s >= drop[0]:  # type: ignore[index]
+            plant.mj.geom_pos[plant.table_geom] += n * drop[1]  # type: ignore[index]
+            dropped = True
+        if controller == "real" and phase != "approach" and not held:
+            dyn = module["dynamics"](q=x.q, q_dot=x.v)
+            theta = dyn["J"] @ x.v
+            p_m = p_d + n * (n @ (p_lost - p_d) + DESCENT * (t - t_lost))
+            v_m = v_d + np.concatenate([n * DESCENT, np.zeros(3)])
+            tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
+                       a_d + K_V * (v_m - theta) + K_P * np.concatenate([p_m - p, e[3:]]),
+                       zeros6, x.v)
+        elif controller == "real" and phase != "approach":
+            c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+            u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+            try:
+                out = module["tick_000_real"](
+                    q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
+                    alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
+                    k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
+                    Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
+                    tau_0=-TAU_0 * x.v, e_x=e, d_f=REAL_D, k_f=REAL_K * f_d / F_D,
+                    z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
+                    held=np.full(r, float(held)))
+                z, tau = out["z_next"], out["tau"]
+            except StatusError as err:
+                tau, refusals = err.kept["tau_safe"], refusals + 1
+        elif controller in ("generated", "real"):
             if phase == "approach":
                 dyn = module["dynamics"](q=x.q, q_dot=x.v)
                 theta = dyn["J"] @ x.v
@@ -294,13 +369,40 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
         log.add(t=t, phase=phase, f_n=f_n, f_d=f_d, f_meas=f_meas, path_error=np.linalg.norm(e_t),
-                tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau)
+                tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau,
+                held=float(held), z=z.copy(), drift=drift)
         if not np.all(np.isfinite(tau)) or tilt > np.pi / 4 or float(n @ (p0 - p)) > 0.05:
             break
         plant.step(tau)
+        p_prev = p
     run = Run(controller, scene, log)
     run.figures = figures(log, refusals, touchdown.get("t"))
+    run.figures["losses"] = float(losses)
+    if drop is not None:
+        run.figures.update(drop_figures(log, drop[0]))
     return run
+
+
+def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
+    """After a table drop ``t_drop`` s into the slide: the largest normal force (N), the time
+    from the drop until the normal force's 20 ms mean, once below F_D / 2, is back above it
+    (s; NaN if never) and the largest |z| of the normal force's integrator (N s; the OSC's own
+    integrator is not logged: 0)."""
+    t = log["t"]
+    after = np.zeros(t.size, bool)
+    start = np.flatnonzero(log["phase"] == "line")
+    if start.size:
+        after = t >= t[start[0]] + t_drop
+    f_n = log["f_n"]
+    f_mean = np.convolve(f_n, np.ones(WINDOW) / WINDOW, mode="full")[:f_n.size]
+    low = np.flatnonzero(after & (f_mean < F_D / 2))
+    back = np.flatnonzero(after & (f_mean > F_D / 2) & (np.arange(t.size) > (
+        low[0] if low.size else t.size)))
+    t_0 = t[after][0] if after.any() else float("nan")
+    return {"drop_peak_force": float(f_n[after].max()) if after.any() else float("nan"),
+            "drop_recovery": float(t[back[0]] - t_0) if back.size else float("nan"),
+            "drop_z_peak": float(np.abs(np.array(log["z"])[after, 0]).max())
+            if after.any() else float("nan")}
 
 
 def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
@@ -374,9 +476,73 @@ def markdown(runs: list[Run]) -> str:
     return "\n".join(lines)
 
 
+def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
+    """One scene's runs against time from touchdown: the normal force's 20 ms mean against
+    f_d (N), the path error along the table (mm) and the tilt from the table normal (degrees,
+    log scale), with the press, line, pause and circle phases shaded; a PNG at ``path``."""
+    from .plots import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    shades = {"press": "0.92", "pause": "0.92"}
+    for run in runs:
+        log = run.log
+        t, phase = log["t"], log["phase"]
+        contact = np.flatnonzero(phase != "approach")
+        if not contact.size:
+            continue
+        t0 = t[contact[0]]
+        f_mean = np.convolve(log["f_n"], np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
+        keep = t >= t0
+        axes[0].plot(t[keep] - t0, f_mean[keep], label=run.controller, lw=1)
+        axes[1].plot(t[keep] - t0, 1e3 * log["path_error"][keep], lw=1)
+        axes[2].semilogy(t[keep] - t0, np.maximum(np.degrees(log["tilt"][keep]), 1e-4), lw=1)
+    first = max(runs, key=lambda r: r.log["t"].size).log  # the longest run's phases
+    t0 = first["t"][np.flatnonzero(first["phase"] != "approach")[0]]
+    for name, shade in shades.items():
+        where = np.flatnonzero(first["phase"] == name)
+        for ax in axes:
+            if where.size:
+                ax.axvspan(first["t"][where[0]] - t0, first["t"][where[-1]] - t0, color=shade,
+                           label=f"{name} (shaded)" if ax is axes[0] else None)
+    axes[0].axhline(F_D, color="k", ls=":", lw=0.8, label="f_d = 10 N")
+    axes[0].set_ylabel("normal force, 20 ms mean (N)")
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[1].set_ylabel("path error (mm)")
+    axes[2].axhline(1.0, color="r", ls=":", lw=0.8, label="1 degree")
+    axes[2].legend(fontsize=8)
+    axes[2].set_ylabel("tilt (degrees)")
+    axes[2].set_xlabel("time from touchdown (s); line, then circle, after the press")
+    axes[0].set_title(title)
+    return save_figure(fig, path)
+
+
+DROP = (0.2, 0.003)  # s into the slide, m: the table top drops 3 mm (a contact loss)
+DROP_HORIZON = 2.0  # s simulated: touchdown at ~0.5 s, 0.8 s of the line
+
+
+def drop_markdown(module: GeneratedModule, task: Task, scenes: tuple[str, ...] = (
+        "mu=0", "mu=0.3", "mu=1 (MuJoCo's default)"),
+                  controllers: tuple[str, ...] = CONTROLLERS) -> str:
+    """The contact-loss runs (``DROP`` on the line, ``DROP_HORIZON`` s) as a table: per cell
+    the largest normal force after the drop (N), the recovery time (s, ``drop_figures``), the
+    largest |z| (N s), the largest tilt (degrees) and the slide time covered (s)."""
+    lines = ["| scene | " + " | ".join(controllers) + " |", "|---|" + "---|" * len(controllers)]
+    for scene in scenes:
+        cells = []
+        for c in controllers:
+            f = slide(module, task, c, SCENES[scene], scene, DROP_HORIZON, DROP).figures
+            cells.append(f"{f['drop_peak_force']:.1f} N, {f['drop_recovery']:.3f} s, "
+                         f"|z| {f['drop_z_peak']:.2f} N s, tilt "
+                         f"{np.degrees(f['tilt_max']):.2f} deg, {f['slide_time']:.2f} s")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
-    """``python -m hybridgen.runtime.scenarios.mujoco_contact``: the full table on
-    generated/panda_plane, printed as markdown (about a minute)."""
+    """``python -m hybridgen.runtime.scenarios.mujoco_contact [FOLDER]``: the full table on
+    generated/panda_plane and the contact-loss runs, printed as markdown (about three
+    minutes); with FOLDER, one figure per scene (``plot_runs``) written there."""
     from ...derive.task import load_task
     from ..core import load
 
@@ -385,6 +551,12 @@ def main() -> None:
     runs = table(load(root / "generated" / "panda_plane"), task,
                  progress=lambda r: print(r.scene, r.controller, r.figures, flush=True))
     print(markdown(runs))
+    if len(sys.argv) > 1:  # a folder: one figure per scene
+        for k, scene in enumerate(SCENES):
+            print(plot_runs([r for r in runs if r.scene == scene], Path(sys.argv[1]) /
+                            f"mujoco_{k}.png", f"panda_plane on MuJoCo, {scene}: "
+                            "paper 000 (generated), tick_000_real (real), baselines"))
+    print(drop_markdown(load(root / "generated" / "panda_plane"), task))
 
 
 if __name__ == "__main__":
