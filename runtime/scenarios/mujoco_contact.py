@@ -29,7 +29,8 @@ and max |error|, N; MuJoCo's soft contact chatters per step), the path error alo
 (mean and max, m), the tool's tilt from the table normal (max, rad) and when it first exceeds
 1 degree (s into the slide), the share of slide ticks without a pad-table contact, the slide
 time covered (a run stops early once the pad is 5 cm off the table or tips past 45 degrees)
-and the largest force above 10 N while pressing (the touchdown overshoot, N).
+the largest force above 10 N while pressing (the touchdown overshoot, N) and the largest
+force in the first 20 ms of contact (the touchdown impact, N).
 """
 
 from __future__ import annotations
@@ -85,6 +86,37 @@ REAL_K_T = 1.0
 # is not a loss.
 LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
 COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
+
+
+# Touchdown mode (docs/real-contact.md, "Touchdown"): the impact force of a pad arriving at
+# speed v on MuJoCo's soft contact is about Z v, Z = 2 m_n / tau_c (m_n = (n^T Lambda_0^-1
+# n)^-1 the arm's effective mass along the normal, tau_c = solref[0]; measured Z = 4750 N s/m
+# on the stiff contact against 2 m_n / tau_c = 4120): the first contact tick already reads the
+# peak, so no gain acting after contact can lower it, only the speed at contact. The guarded
+# approach keeps DESCENT until GUARD above the expected surface (the surface's uncertainty)
+# and then slows, v = v_touch + (DESCENT - v_touch) d / GUARD (d the reference's distance to the
+# expected surface), to v_touch = min(DESCENT, TOUCH_SHARE F_D tau_c / (2 m_n)): an impact of
+# TOUCH_SHARE of the desired force.
+GUARD, TOUCH_SHARE = 1e-3, 0.5  # m, 1
+
+
+def touchdown_speed(m_n: float, table: Table) -> float:
+    """v_touch (m/s) for an arm of effective mass m_n (kg) along the normal on ``table``:
+    min(DESCENT, TOUCH_SHARE F_D tau_c / (2 m_n)), tau_c = solref[0] (s)."""
+    return min(DESCENT, TOUCH_SHARE * F_D * table.solref[0] / (2 * m_n))
+
+
+def guarded_approach(s: float, v_touch: float) -> tuple[float, float]:
+    """The guarded approach's reference speed (m/s) and its rate (m/s^2) after s m of the
+    descent: DESCENT until GUARD above the expected surface (GAP), then v_touch + (DESCENT -
+    v_touch) d / GUARD, d = GAP - s, and v_touch beyond it."""
+    d = GAP - s
+    if d >= GUARD:
+        return DESCENT, 0.0
+    if d <= 0:
+        return v_touch, 0.0
+    v = v_touch + (DESCENT - v_touch) * d / GUARD
+    return v, -(DESCENT - v_touch) / GUARD * v
 
 
 def compliance(table: Table) -> float:
@@ -229,15 +261,24 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
           scene: str = "", duration: float | None = None,
-          drop: tuple[float, float] | None = None) -> Run:
+          drop: tuple[float, float] | None = None, guard: bool | None = None) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
-    (s) cuts the run short; ``drop`` = (t, depth): the table top moves ``depth`` m away from the
-    pad t s into the slide (a contact loss). Returns the run with its figures.
+    (s) cuts the run short (counted as if the approach took GAP / DESCENT: the time a
+    guarded approach takes beyond it is added, so guarded and unguarded runs of one
+    ``duration`` cover the same slide); ``drop`` = (t, depth): the table top moves
+    ``depth`` m away from the pad t s into the slide (a contact loss).
+    Returns the run with its figures.
 
     ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
     called (its integrator stays frozen) and the approach law takes the pad from where the
     contact was lost towards the table at DESCENT, the path and the orientation held; at the
-    force TOUCH the tick resumes with held = 1."""
+    force TOUCH the tick resumes with held = 1.
+
+    ``guard`` (default: for ``real`` only) takes the first approach through the touchdown
+    mode (docs/real-contact.md, "Touchdown"): the guarded approach (``guarded_approach``, the
+    effective mass from the generated ``dynamics`` at the start); ``real`` then ramps the
+    desired force from the force read at touchdown (not from 0) with the integrator set so
+    that the tick's first normal-force command is the approach law's (bumpless)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     plant = plant_for(task, dataclasses.replace(table, gap=GAP))
@@ -262,9 +303,19 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     p_prev, t_lost, p_lost = p0, 0.0, p0
     dropped = drop is None
     losses = 0
+    if guard is None:
+        guard = controller == "real"
+    dyn0 = module["dynamics"](q=plant.state().q, q_dot=plant.state().v)
+    m_n = 1.0 / float(n @ (dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))[:3, :3] @ n)
+    v_touch = touchdown_speed(m_n, table) if guard else DESCENT
+    s_ref, v_ref, a_ref = 0.0, DESCENT, 0.0  # the approach reference along n: m, m/s, m/s^2
+    f_touch, f_app = 0.0, 0.0  # N: the force read at touchdown, the approach law's along n
     steps = int(round(total / DT))
     f_meas = zeros6
-    for k in range(steps):
+    late = 0  # ticks the guarded approach took beyond GAP / DESCENT (added to ``duration``)
+    for k in range(steps + int(round(1.0 / DT))):
+        if k >= steps + late:
+            break
         t = k * DT
         x = plant.state()
         f_meas, contacts = plant.wrench()
@@ -272,6 +323,11 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         R, p = plant.placement()
         if "t" not in touchdown and f_n > TOUCH:
             touchdown.update(t=t, p=p.copy())
+            late = max(0, k - int(round(GAP / DESCENT / DT))) if guard else 0
+            if controller == "real" and guard:  # bumpless: alpha_cmd(0) = the approach's push
+                f_touch = f_n
+                z[0] = np.clip((f_app - f_touch) / FORCE_KI, -REAL_Z_MAX[0], REAL_Z_MAX[0])
+                touchdown["z0"] = z[0]
         if "t" in touchdown:
             t_c = float(touchdown["t"])  # type: ignore[arg-type]
             p_c = np.asarray(touchdown["p"])
@@ -282,12 +338,14 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             p_d = p_c + off
             v_d = np.concatenate([v_off, np.zeros(3)])
             a_d = np.concatenate([a_off, np.zeros(3)])
-            f_d = F_D * min((t - t_c) / RAMP, 1.0)
+            f_d = f_touch + (F_D - f_touch) * min((t - t_c) / RAMP, 1.0)
             phase = "press" if t_s < 0 else path.phase(t_s)
         else:
-            p_d = p0 + n * DESCENT * t
-            v_d = np.concatenate([n * DESCENT, np.zeros(3)])
-            a_d = zeros6
+            p_d = p0 + n * s_ref
+            v_d = np.concatenate([n * v_ref, np.zeros(3)])
+            a_d = np.concatenate([n * a_ref, np.zeros(3)])
+            s_ref += DT * v_ref
+            v_ref, a_ref = guarded_approach(s_ref, v_touch) if guard else (DESCENT, 0.0)
             f_d = 0.0
             phase = "approach"
         e = np.concatenate([p_d - p, pin.log3(R0 @ R.T)])
@@ -329,8 +387,12 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             if phase == "approach":
                 dyn = module["dynamics"](q=x.q, q_dot=x.v)
                 theta = dyn["J"] @ x.v
-                tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
-                           a_d + K_V * (v_d - theta) + K_P * e, zeros6, x.v)
+                a_cmd = a_d + K_V * (v_d - theta) + K_P * e
+                tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"], a_cmd, zeros6, x.v)
+                # the approach's push along n, as the tick's alpha_cmd would see it: n^T
+                # Lambda_0 a_cmd, plus the damping d_f w the tick subtracts
+                f_app = float(n @ (_operational(dyn["M"], dyn["J"])[0] @ a_cmd)[:3]) + \
+                    REAL_D[0] * float(n @ theta[:3])
             else:
                 c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
                 fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
@@ -433,6 +495,8 @@ def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
     out["tip_1deg_at"] = float((tipped[0] - first[0]) * DT) if tipped.size else nan
     overshoot = (f_n - F_D)[(phase == "press")]
     out["touchdown_overshoot"] = float(overshoot.max()) if overshoot.size else nan
+    press = np.flatnonzero(phase == "press")[:WINDOW]
+    out["touchdown_impact"] = float(f_n[press].max()) if press.size else nan
     return out
 
 
@@ -539,6 +603,31 @@ def drop_markdown(module: GeneratedModule, task: Task, scenes: tuple[str, ...] =
     return "\n".join(lines)
 
 
+TOUCHDOWN_SCENES = ("mu=0", "mu=0.3", "mu=0.3, stiff contact", "mu=1 (MuJoCo's default)",
+                    "mu=1, stiff contact")
+TOUCHDOWN_HORIZON = 1.2  # s: the approach (0.5-0.6 s), the force ramp and the hold (0.7 s)
+
+
+def touchdown_markdown(module: GeneratedModule, task: Task,
+                       scenes: tuple[str, ...] = TOUCHDOWN_SCENES) -> str:
+    """The touchdown runs (``TOUCHDOWN_HORIZON`` s) as a table: per cell the touchdown
+    overshoot (largest force above F_D while pressing, N), the impact (largest force in the
+    first 20 ms of contact, N) and the touchdown time (s); ``real`` with its touchdown mode,
+    the OSC without and with the same guarded approach, the impedance without."""
+    runs = (("real", None), ("osc", False), ("osc", True), ("impedance", False))
+    names = ["real (touchdown mode)", "Khatib OSC", "OSC, guarded approach", "impedance"]
+    lines = ["| scene | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for scene in scenes:
+        cells = []
+        for c, guard in runs:
+            f = slide(module, task, c, SCENES[scene], scene, TOUCHDOWN_HORIZON,
+                      guard=guard).figures
+            cells.append(f"{f['touchdown_overshoot']:+.2f} N, impact "
+                         f"{f['touchdown_impact']:.1f} N, at {f['touchdown']:.3f} s")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_contact [FOLDER]``: the full table on
     generated/panda_plane and the contact-loss runs, printed as markdown (about three
@@ -557,6 +646,7 @@ def main() -> None:
                             f"mujoco_{k}.png", f"panda_plane on MuJoCo, {scene}: "
                             "paper 000 (generated), tick_000_real (real), baselines"))
     print(drop_markdown(load(root / "generated" / "panda_plane"), task))
+    print(touchdown_markdown(load(root / "generated" / "panda_plane"), task))
 
 
 if __name__ == "__main__":
