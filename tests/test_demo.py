@@ -6,6 +6,7 @@ legends), checked on its matplotlib Figure."""
 from __future__ import annotations
 
 import contextlib
+import importlib.util
 import io
 import re
 from pathlib import Path
@@ -19,6 +20,8 @@ PLOTS = {"panda_computed_torque.png", "ur5_computed_torque.png", "panda_rod_000.
          "panda_push_004.png", "panda_wrist_push_004.png", "cole_001.png", "hand_001.png",
          "crank_003.png", "plate_003.png", "plane_003.png", "tracking_002.png",
          "regulation_002.png", "adaptive_002.png", "gains_002.png", "contact_loss_002.png"}
+if importlib.util.find_spec("mujoco") is not None:  # the dev extra: MuJoCo's contact plot
+    PLOTS.add("mujoco_contact_000.png")
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)
 W = 10.0  # k_p = 100 = w^2, k_v = 20 = 2 w for every demo
 NUMBER = r"([-+0-9.e]+)"

@@ -290,7 +290,27 @@ def _demo(args: argparse.Namespace) -> int:
     _surface_demos(root, Path(args.out))
     _environment_demos(root, Path(args.out))
     _parallel_demos(Path(args.out))
+    _mujoco_demo(root, Path(args.out))
     return 0
+
+
+def _mujoco_demo(root: Path, out: Path) -> None:
+    """Issue 14: panda_plane on a MuJoCo table with friction (runtime/scenarios/
+    mujoco_contact.py, about 4 s); skipped with a note where MuJoCo (the dev extra) is not
+    installed."""
+    import importlib.util
+
+    if importlib.util.find_spec("mujoco") is None:
+        print("mujoco: not installed (pip install -e .[dev]); the MuJoCo contact plot is "
+              "skipped")
+        return
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+    from hybridgen.runtime.scenarios import mujoco_contact
+
+    path = mujoco_contact.demo(load(root / "generated" / "panda_plane"),
+                               load_task(root / "tasks" / "panda_plane.toml"), out)
+    print(f"mujoco: -> {path}")
 
 
 def _parallel_demos(out: Path) -> None:

@@ -276,9 +276,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
 
     ``guard`` (default: for ``real`` only) takes the first approach through the touchdown
     mode (docs/real-contact.md, "Touchdown"): the guarded approach (``guarded_approach``, the
-    effective mass from the generated ``dynamics`` at the start); ``real`` then ramps the
-    desired force from the force read at touchdown (not from 0) with the integrator set so
-    that the tick's first normal-force command is the approach law's (bumpless)."""
+    effective mass from the generated ``dynamics`` at the start); the desired force then
+    ramps from 0 (the approach's push at touchdown, 0.1 N measured) with z = 0."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     plant = plant_for(task, dataclasses.replace(table, gap=GAP))
@@ -309,7 +308,6 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     m_n = 1.0 / float(n @ (dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))[:3, :3] @ n)
     v_touch = touchdown_speed(m_n, table) if guard else DESCENT
     s_ref, v_ref, a_ref = 0.0, DESCENT, 0.0  # the approach reference along n: m, m/s, m/s^2
-    f_touch, f_app = 0.0, 0.0  # N: the force read at touchdown, the approach law's along n
     steps = int(round(total / DT))
     f_meas = zeros6
     late = 0  # ticks the guarded approach took beyond GAP / DESCENT (added to ``duration``)
@@ -324,10 +322,6 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         if "t" not in touchdown and f_n > TOUCH:
             touchdown.update(t=t, p=p.copy())
             late = max(0, k - int(round(GAP / DESCENT / DT))) if guard else 0
-            if controller == "real" and guard:  # bumpless: alpha_cmd(0) = the approach's push
-                f_touch = f_n
-                z[0] = np.clip((f_app - f_touch) / FORCE_KI, -REAL_Z_MAX[0], REAL_Z_MAX[0])
-                touchdown["z0"] = z[0]
         if "t" in touchdown:
             t_c = float(touchdown["t"])  # type: ignore[arg-type]
             p_c = np.asarray(touchdown["p"])
@@ -338,7 +332,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             p_d = p_c + off
             v_d = np.concatenate([v_off, np.zeros(3)])
             a_d = np.concatenate([a_off, np.zeros(3)])
-            f_d = f_touch + (F_D - f_touch) * min((t - t_c) / RAMP, 1.0)
+            f_d = F_D * min((t - t_c) / RAMP, 1.0)
             phase = "press" if t_s < 0 else path.phase(t_s)
         else:
             p_d = p0 + n * s_ref
@@ -387,12 +381,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             if phase == "approach":
                 dyn = module["dynamics"](q=x.q, q_dot=x.v)
                 theta = dyn["J"] @ x.v
-                a_cmd = a_d + K_V * (v_d - theta) + K_P * e
-                tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"], a_cmd, zeros6, x.v)
-                # the approach's push along n, as the tick's alpha_cmd would see it: n^T
-                # Lambda_0 a_cmd, plus the damping d_f w the tick subtracts
-                f_app = float(n @ (_operational(dyn["M"], dyn["J"])[0] @ a_cmd)[:3]) + \
-                    REAL_D[0] * float(n @ theta[:3])
+                tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
+                           a_d + K_V * (v_d - theta) + K_P * e, zeros6, x.v)
             else:
                 c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
                 fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
@@ -543,12 +533,13 @@ def markdown(runs: list[Run]) -> str:
 def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
     """One scene's runs against time from touchdown: the normal force's 20 ms mean against
     f_d (N), the path error along the table (mm) and the tilt from the table normal (degrees,
-    log scale), with the press, line, pause and circle phases shaded; a PNG at ``path``."""
-    from .plots import pyplot, save_figure
+    log scale), with the press and pause phases shaded, touchdown and each run's impact
+    (largest force in the first 20 ms, which the 20 ms mean hides) marked;
+    the suptitle cites paper 000 and states ``title``; a PNG at ``path``."""
+    from .plots import pyplot, save_figure, suptitle
 
     plt = pyplot()
-    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    shades = {"press": "0.92", "pause": "0.92"}
+    fig, axes = plt.subplots(3, 1, figsize=(9, 9), sharex=True)
     for run in runs:
         log = run.log
         t, phase = log["t"], log["phase"]
@@ -557,28 +548,60 @@ def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
             continue
         t0 = t[contact[0]]
         f_mean = np.convolve(log["f_n"], np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
-        keep = t >= t0
-        axes[0].plot(t[keep] - t0, f_mean[keep], label=run.controller, lw=1)
-        axes[1].plot(t[keep] - t0, 1e3 * log["path_error"][keep], lw=1)
-        axes[2].semilogy(t[keep] - t0, np.maximum(np.degrees(log["tilt"][keep]), 1e-4), lw=1)
+        keep = t >= t0 - 0.05
+        line, = axes[0].plot(t[keep] - t0, f_mean[keep], lw=1, label=f"{run.controller} "
+                             f"(impact {run.figures['touchdown_impact']:.0f} N: marker)")
+        axes[0].plot([0.0], [run.figures["touchdown_impact"]], "v", color=line.get_color())
+        axes[1].plot(t[keep] - t0, 1e3 * log["path_error"][keep], label=run.controller, lw=1)
+        axes[2].semilogy(t[keep] - t0, np.maximum(np.degrees(log["tilt"][keep]), 1e-4),
+                         label=run.controller, lw=1)
     first = max(runs, key=lambda r: r.log["t"].size).log  # the longest run's phases
     t0 = first["t"][np.flatnonzero(first["phase"] != "approach")[0]]
-    for name, shade in shades.items():
+    for name, shade in (("press", "0.92"), ("pause", "0.85")):
         where = np.flatnonzero(first["phase"] == name)
         for ax in axes:
             if where.size:
                 ax.axvspan(first["t"][where[0]] - t0, first["t"][where[-1]] - t0, color=shade,
                            label=f"{name} (shaded)" if ax is axes[0] else None)
+    for ax in axes:
+        ax.axvline(0.0, color="k", lw=0.8, label="touchdown" if ax is axes[0] else None)
     axes[0].axhline(F_D, color="k", ls=":", lw=0.8, label="f_d = 10 N")
-    axes[0].set_ylabel("normal force, 20 ms mean (N)")
+    axes[0].set_ylabel("normal force, 20 ms mean [N]")
+    axes[0].set_ylim(top=max(1.1 * max(r.figures["touchdown_impact"] for r in runs), 25.0))
+    axes[0].set_title("normal force: touchdown, ramp to 10 N, then the slide")
     axes[0].legend(fontsize=8, ncol=3)
-    axes[1].set_ylabel("path error (mm)")
+    axes[1].set_ylabel("path error [mm]")
+    axes[1].set_title("path error along the table")
+    axes[1].legend(fontsize=8, ncol=2)
     axes[2].axhline(1.0, color="r", ls=":", lw=0.8, label="1 degree")
-    axes[2].legend(fontsize=8)
-    axes[2].set_ylabel("tilt (degrees)")
-    axes[2].set_xlabel("time from touchdown (s); line, then circle, after the press")
-    axes[0].set_title(title)
+    axes[2].set_ylabel("tilt from the table normal [deg]")
+    axes[2].set_title("tilt of the tool (the run stops past 45 degrees)")
+    axes[2].legend(fontsize=8, ncol=3)
+    axes[2].set_xlabel("time from touchdown [s] (press and hold, then the line, pause, circle)")
+    suptitle(fig, "000", title)
+    fig.tight_layout()
     return save_figure(fig, path)
+
+
+DEMO_SCENE, DEMO_HORIZON = "mu=0.3, stiff contact", 1.6  # s: touchdown, press, 0.4 s of line
+
+
+def demo(module: GeneratedModule, task: Task, out: str | Path) -> Path:
+    """``make demo``'s MuJoCo figure: every controller on DEMO_SCENE for DEMO_HORIZON s
+    (touchdown, press, 0.4 s of the line), plotted by ``plot_runs``; prints one line per
+    controller (touchdown overshoot, force and path error, largest tilt)."""
+    runs = [slide(module, task, c, SCENES[DEMO_SCENE], DEMO_SCENE, DEMO_HORIZON)
+            for c in CONTROLLERS]
+    for run in runs:
+        f = run.figures
+        print(f"mujoco {DEMO_SCENE}, {run.controller}: touchdown overshoot "
+              f"{f['touchdown_overshoot']:+.2f} N, 20 ms-mean force error "
+              f"{f['force_error_mean']:.2f} N, path error {1e3 * f['path_error_mean']:.2f} mm, "
+              f"largest tilt {np.degrees(f['tilt_max']):.2f} deg, slid {f['slide_time']:.2f} s")
+    return plot_runs(runs, Path(out) / "mujoco_contact_000.png",
+                     f"panda_plane on a MuJoCo table ({DEMO_SCENE}): the paper's law tips "
+                     "with friction, tick_000_real stays flat and touches down without the "
+                     "OSC's and the impedance's spike")
 
 
 DROP = (0.2, 0.003)  # s into the slide, m: the table top drops 3 mm (a contact loss)
@@ -643,8 +666,8 @@ def main() -> None:
     if len(sys.argv) > 1:  # a folder: one figure per scene
         for k, scene in enumerate(SCENES):
             print(plot_runs([r for r in runs if r.scene == scene], Path(sys.argv[1]) /
-                            f"mujoco_{k}.png", f"panda_plane on MuJoCo, {scene}: "
-                            "paper 000 (generated), tick_000_real (real), baselines"))
+                            f"mujoco_{k}.png", f"panda_plane on MuJoCo, {scene}: the "
+                            "paper's law (generated), tick_000_real (real) and two baselines"))
     print(drop_markdown(load(root / "generated" / "panda_plane"), task))
     print(touchdown_markdown(load(root / "generated" / "panda_plane"), task))
 
