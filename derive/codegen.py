@@ -96,9 +96,10 @@ def tool_versions() -> dict[str, str]:
     return {tool: importlib.metadata.version(tool) for tool in TOOLS}
 
 
-def _shape(sp: cs.Sparsity) -> list[int]:
-    """Manifest shape: [n] for a column vector, [rows, cols] otherwise."""
-    return [sp.size1()] if sp.size2() == 1 else [sp.size1(), sp.size2()]
+def _shape(sp: cs.Sparsity, matrix: bool = False) -> list[int]:
+    """Manifest shape: [n] for a column vector, [rows, cols] otherwise and for a ``matrix``
+    port (``Port.matrix``: N is 6 x r also for r = 1)."""
+    return [sp.size1()] if sp.size2() == 1 and not matrix else [sp.size1(), sp.size2()]
 
 
 def _c_limit(x: float | None, unbounded: str) -> str:
@@ -259,7 +260,7 @@ class CodegenContext:
             if macro in macros:
                 raise ValueError(f"{reg.fn.name()}: ports collide in the macro {macro}")
             macros.add(macro)
-            shape = _shape(sp)
+            shape = _shape(sp, port.matrix)
             result.append({
                 "name": name, "numel": sp.numel(), "rows": sp.size1(),
                 "cols": sp.size2() if len(shape) == 2 else None,
@@ -360,7 +361,7 @@ class CodegenContext:
         return [
             {
                 "name": name,
-                "shape": _shape(sp),
+                "shape": _shape(sp, port.matrix),
                 "storage": "column-major",
                 "unit": port.unit,
                 "symbol": port.symbol,

@@ -79,6 +79,7 @@ class Port:
     #                         |tau + o| <= limits (gravity the robot adds: o = g); "": none
     bounds: tuple[float, float] | None = None  # a range input: lower <= x <= upper
     tolerance: float | None = None  # a residual output: passes while <= tolerance
+    matrix: bool = False  # shaped [rows, cols] in the manifest even with one column (N: 6 x r)
 
     def __post_init__(self) -> None:
         for name in ("unit", "description", "frame"):

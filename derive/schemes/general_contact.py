@@ -101,9 +101,9 @@ _LAMBDA = "kg, kg m^2"
 _PHI = "1/kg, 1/(kg m^2)"
 _ON_N = "coordinates on the columns of N"
 PORT_N = Port("1, m", "N", "(16), 000", "contact normals (6 x r, force vectors, columns "
-              "linearly independent), LWA at the operational frame", frame=LWA)
+              "linearly independent), LWA at the operational frame", frame=LWA, matrix=True)
 PORT_T = Port("1, 1/m", "T", "(15), 000", "contact tangents (6 x (6-r), motion vectors), "
-              "N^T T = 0", frame=LWA)
+              "N^T T = 0", frame=LWA, matrix=True)
 PORT_A = Port(_LAMBDA, "A", "(5), (6), 000", "SPD map M6 -> F6 defining N' = A T "
               "(e.g. an inertia)", frame=LWA, checks=("symmetric",))
 PORT_B = Port(_PHI, "B", "(7), (8), 000", "SPD map F6 -> M6 defining T' = B N "
@@ -330,8 +330,8 @@ def build_contact_dynamics(task: Task) -> Derived:
 def build_decoupled_control(task: Task) -> Derived:
     """decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u,
     tau_0)
-    -> (tau, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality), Eq. (21) with (24),
-    (25).
+    -> (tau, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality), Eq. (21)
+    with (24), (25); Lambda_0 = (J M^-1 J^T)^-1 (6 x 6), the metric A = Lambda_0 of (5).
 
     thetadot'_comm = Omega_m(B) thetadot'_u = thetadot'_u - B N (N^T B N)^-1 N^T thetadot'_u,
     f_c_cmd = Omega_f(A) f_c_u = f_c_u - A T (T^T A T)^-1 T^T f_c_u (the complements (6), (8): no
@@ -350,9 +350,10 @@ def build_decoupled_control(task: Task) -> Derived:
     Phi_e, b_e, A, B, theta_dot_prime_u = decoupled_inputs(sig)
     f_c_u = sig.input("f_c_u", 6, PORT_F_C_U)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
-    d = decoupled_stage(operational_space(SymbolicRobot(task.robot, q), q_dot), N, T, Tdb,
-                        Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0)
+    osp = operational_space(SymbolicRobot(task.robot, q), q_dot)
+    d = decoupled_stage(osp, N, T, Tdb, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0)
     decoupled_outputs(sig, task, q, q_dot, d)
+    sig.output("Lambda_0", osp.Lambda_0, PORT_LAMBDA_0)
     sig.output("pivot_ratio", d.pivot_ratio, PORT_PIVOT_RATIO)
     sig.output("orthogonality", orthogonality_condition(N, T), PORT_ORTHOGONALITY)
     return sig.function()

@@ -92,8 +92,9 @@ def sampled_pd_condition(Phi: cs.SX, d_f: cs.SX, k_f: cs.SX, dt: cs.SX) -> cs.SX
 
 def build_tick_000_real(task: Task) -> Derived:
     """tick_000_real(the inputs of tick_000, e_x, d_f, k_f, z_max, k_t, held) -> (the outputs
-    of tick_000, f_t, f_c_ff, w): the module docstring's law; f_c_ff = Omega_f(Lambda_rel) f_t
-    (6), w = N^T theta (r)."""
+    of tick_000, f_t, f_c_ff, w, Lambda_0): the module docstring's law; f_c_ff =
+    Omega_f(Lambda_rel) f_t (6), w = N^T theta (r), Lambda_0 = (J M^-1 J^T)^-1 (6 x 6: the
+    metric A = Lambda_0, the effective mass of the touchdown rule, docs/real-contact.md)."""
     sig = Signature("tick_000_real")
     q, q_dot, v_e = gc.contact_inputs(sig, task)
     f_meas = sig.input("f_meas", 6, gc.PORT_F_MEAS)
@@ -118,6 +119,7 @@ def build_tick_000_real(task: Task) -> Derived:
     d = gc.decoupled_stage(osp, N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            cs.mtimes(N, alpha_cmd), tau_0, f_c_ff)
     gc.decoupled_outputs(sig, task, q, q_dot, d)
+    sig.output("Lambda_0", osp.Lambda_0, gc.PORT_LAMBDA_0)
     fl = gc.ForceLoopTerms(alpha_meas, cs.mtimes(N, alpha_cmd), z_next,
                            cs.dot(c.theta, f_meas), cs.dot(c.theta, cs.mtimes(N, alpha_meas)),
                            filter_ratio, gc.force_loop_stability(k_p, k_i, dt))

@@ -33,7 +33,7 @@
  *   panda_plane_decoupled_control_eval       <= 2752 bytes
  *   panda_plane_force_loop_eval              <= 800 bytes
  *   panda_plane_tick_000_eval                <= 3280 bytes
- *   panda_plane_tick_000_real_eval           <= 4384 bytes
+ *   panda_plane_tick_000_real_eval           <= 4400 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -304,7 +304,7 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 /* sizeof of panda_plane_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_plane_contact_sizeof(int which);
 
-/* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
+/* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2752 bytes.
  *
  * Inputs:
@@ -351,6 +351,8 @@ size_t panda_plane_contact_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
  *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
+ *   Lambda_0[6x6, column-major] operational-space inertia (J M^-1 J^T)^-1
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0; (13), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
@@ -386,6 +388,9 @@ size_t panda_plane_contact_sizeof(int which);
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_LEN 6
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
+#define PANDA_PLANE_DECOUPLED_CONTROL_OUT_LAMBDA_0_LEN 36
+#define PANDA_PLANE_DECOUPLED_CONTROL_OUT_LAMBDA_0_ROWS 6
+#define PANDA_PLANE_DECOUPLED_CONTROL_OUT_LAMBDA_0_COLS 6
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
 #define PANDA_PLANE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
@@ -409,13 +414,14 @@ typedef struct {
   casadi_real f[PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_LEN];
   casadi_real theta_dot_prime_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[PANDA_PLANE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
+  casadi_real Lambda_0[PANDA_PLANE_DECOUPLED_CONTROL_OUT_LAMBDA_0_LEN];
   casadi_real pivot_ratio[PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
   casadi_real orthogonality[PANDA_PLANE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN];
 } panda_plane_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_plane_decoupled_control_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[8];
+  casadi_real* res[9];
   casadi_int iw[1];
   casadi_real w[336];
 } panda_plane_decoupled_control_workspace;
@@ -721,8 +727,8 @@ int panda_plane_tick_000_eval_batch(long n, const panda_plane_tick_000_in* in, p
 /* sizeof of panda_plane_tick_000_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_plane_tick_000_sizeof(int which);
 
-/* ==== panda_plane_tick_000_real(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0, e_x, d_f, k_f, z_max, k_t, held) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, f_t, f_c_ff, w, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4384 bytes.
+/* ==== panda_plane_tick_000_real(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0, e_x, d_f, k_f, z_max, k_t, held) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, f_t, f_c_ff, w, pivot_ratio, orthogonality, stability) ====
+ * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4400 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -796,6 +802,8 @@ size_t panda_plane_tick_000_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
  *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
+ *   Lambda_0[6x6, column-major] operational-space inertia (J M^-1 J^T)^-1
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0; (13), 000
  *   z_next[3] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of N; symbol z^+; z^+ = z + Deltat e, Fig. 5, 000
  *   power[1] power of the measured wrench
@@ -862,6 +870,9 @@ size_t panda_plane_tick_000_sizeof(int which);
 #define PANDA_PLANE_TICK_000_REAL_OUT_F_LEN 6
 #define PANDA_PLANE_TICK_000_REAL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define PANDA_PLANE_TICK_000_REAL_OUT_F_C_CMD_LEN 6
+#define PANDA_PLANE_TICK_000_REAL_OUT_LAMBDA_0_LEN 36
+#define PANDA_PLANE_TICK_000_REAL_OUT_LAMBDA_0_ROWS 6
+#define PANDA_PLANE_TICK_000_REAL_OUT_LAMBDA_0_COLS 6
 #define PANDA_PLANE_TICK_000_REAL_OUT_Z_NEXT_LEN 3
 #define PANDA_PLANE_TICK_000_REAL_OUT_POWER_LEN 1
 #define PANDA_PLANE_TICK_000_REAL_OUT_POWER_PROJECTED_LEN 1
@@ -908,6 +919,7 @@ typedef struct {
   casadi_real f[PANDA_PLANE_TICK_000_REAL_OUT_F_LEN];
   casadi_real theta_dot_prime_cmd[PANDA_PLANE_TICK_000_REAL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[PANDA_PLANE_TICK_000_REAL_OUT_F_C_CMD_LEN];
+  casadi_real Lambda_0[PANDA_PLANE_TICK_000_REAL_OUT_LAMBDA_0_LEN];
   casadi_real z_next[PANDA_PLANE_TICK_000_REAL_OUT_Z_NEXT_LEN];
   casadi_real power[PANDA_PLANE_TICK_000_REAL_OUT_POWER_LEN];
   casadi_real power_projected[PANDA_PLANE_TICK_000_REAL_OUT_POWER_PROJECTED_LEN];
@@ -925,7 +937,7 @@ typedef struct {
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   panda_plane_tick_000_real_in flushed;  /* the inputs with |x| < PANDA_PLANE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[22];
-  casadi_real* res[19];
+  casadi_real* res[20];
   casadi_int iw[1];
   casadi_real w[547];
 } panda_plane_tick_000_real_workspace;

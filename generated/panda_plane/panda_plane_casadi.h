@@ -80,7 +80,7 @@ const casadi_int* panda_plane_decoupled_control_sparsity_out(casadi_int i);
 int panda_plane_decoupled_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_plane_decoupled_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_plane_decoupled_control_SZ_ARG 12
-#define panda_plane_decoupled_control_SZ_RES 8
+#define panda_plane_decoupled_control_SZ_RES 9
 #define panda_plane_decoupled_control_SZ_IW 0
 #define panda_plane_decoupled_control_SZ_W 0
 int panda_plane_decoupled_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -170,7 +170,7 @@ const casadi_int* panda_plane_tick_000_real_sparsity_out(casadi_int i);
 int panda_plane_tick_000_real_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int panda_plane_tick_000_real_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define panda_plane_tick_000_real_SZ_ARG 22
-#define panda_plane_tick_000_real_SZ_RES 19
+#define panda_plane_tick_000_real_SZ_RES 20
 #define panda_plane_tick_000_real_SZ_IW 0
 #define panda_plane_tick_000_real_SZ_W 0
 int panda_plane_tick_000_real_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

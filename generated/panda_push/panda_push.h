@@ -244,7 +244,7 @@ size_t panda_push_dynamics_sizeof(int which);
  *   v_e[6] velocity of the environment body, LWA at the operational frame
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_e; (14), 000
  * Outputs:
- *   N[6] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
+ *   N[6x1, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
  *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
  *   T[6x5, column-major] contact tangents (6 x (6-r), motion vectors), N^T T = 0
  *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T; (15), 000
@@ -260,6 +260,8 @@ size_t panda_push_dynamics_sizeof(int which);
 #define PANDA_PUSH_CONTACT_IN_Q_DOT_LEN 7
 #define PANDA_PUSH_CONTACT_IN_V_E_LEN 6
 #define PANDA_PUSH_CONTACT_OUT_N_LEN 6
+#define PANDA_PUSH_CONTACT_OUT_N_ROWS 6
+#define PANDA_PUSH_CONTACT_OUT_N_COLS 1
 #define PANDA_PUSH_CONTACT_OUT_T_LEN 30
 #define PANDA_PUSH_CONTACT_OUT_T_ROWS 6
 #define PANDA_PUSH_CONTACT_OUT_T_COLS 5

@@ -298,7 +298,7 @@ int ur5_edge_contact_eval_batch(long n, const ur5_edge_contact_in* in, ur5_edge_
 /* sizeof of ur5_edge_contact_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_edge_contact_sizeof(int which);
 
-/* ==== ur5_edge_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, pivot_ratio, orthogonality) ====
+/* ==== ur5_edge_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
  * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2240 bytes.
  *
  * Inputs:
@@ -345,6 +345,8 @@ size_t ur5_edge_contact_sizeof(int which);
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
  *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
  *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
+ *   Lambda_0[6x6, column-major] operational-space inertia (J M^-1 J^T)^-1
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0; (13), 000
  *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
  *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
  *       checked: pivot
@@ -380,6 +382,9 @@ size_t ur5_edge_contact_sizeof(int which);
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_F_LEN 6
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN 6
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN 6
+#define UR5_EDGE_DECOUPLED_CONTROL_OUT_LAMBDA_0_LEN 36
+#define UR5_EDGE_DECOUPLED_CONTROL_OUT_LAMBDA_0_ROWS 6
+#define UR5_EDGE_DECOUPLED_CONTROL_OUT_LAMBDA_0_COLS 6
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN 1
 #define UR5_EDGE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN 1
 typedef struct {
@@ -403,13 +408,14 @@ typedef struct {
   casadi_real f[UR5_EDGE_DECOUPLED_CONTROL_OUT_F_LEN];
   casadi_real theta_dot_prime_cmd[UR5_EDGE_DECOUPLED_CONTROL_OUT_THETA_DOT_PRIME_CMD_LEN];
   casadi_real f_c_cmd[UR5_EDGE_DECOUPLED_CONTROL_OUT_F_C_CMD_LEN];
+  casadi_real Lambda_0[UR5_EDGE_DECOUPLED_CONTROL_OUT_LAMBDA_0_LEN];
   casadi_real pivot_ratio[UR5_EDGE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_LEN];
   casadi_real orthogonality[UR5_EDGE_DECOUPLED_CONTROL_OUT_ORTHOGONALITY_LEN];
 } ur5_edge_decoupled_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_edge_decoupled_control_in flushed;  /* the inputs with |x| < UR5_EDGE_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[12];
-  casadi_real* res[8];
+  casadi_real* res[9];
   casadi_int iw[1];
   casadi_real w[247];
 } ur5_edge_decoupled_control_workspace;

@@ -80,7 +80,7 @@ const casadi_int* ur5_edge_decoupled_control_sparsity_out(casadi_int i);
 int ur5_edge_decoupled_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_edge_decoupled_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_edge_decoupled_control_SZ_ARG 12
-#define ur5_edge_decoupled_control_SZ_RES 8
+#define ur5_edge_decoupled_control_SZ_RES 9
 #define ur5_edge_decoupled_control_SZ_IW 0
 #define ur5_edge_decoupled_control_SZ_W 0
 int ur5_edge_decoupled_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

@@ -24,6 +24,9 @@ MuJoCo steps. Controllers (``CONTROLLERS``):
   + h + (1 - J^T J_bar^T) tau_0, K = diag(3000 N/m, 150 N m/rad), D = diag(100 N s/m,
   5 N m s/rad), the set-point on the table at touchdown.
 
+``real`` (tick_000_real, docs/real-contact.md) also has the touchdown mode (R5): a guarded
+approach that slows to ``touchdown_speed`` in the last ``GUARD`` above the expected surface.
+
 Figures (``Run.figures``) over the slides: the normal force's 20 ms means against f_d (mean
 and max |error|, N; MuJoCo's soft contact chatters per step), the path error along the table
 (mean and max, m), the tool's tilt from the table normal (max, rad) and when it first exceeds
