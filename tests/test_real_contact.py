@@ -246,3 +246,29 @@ def test_sampled_damping_conditions_match_the_spectral_radius():
         inside = all(float(c.subs(point)) > 0 for c in conditions)
         phi, d, k, dt = (point[s] for s in (p.phi, p.d, p.k, p.dt))
         assert inside == (radius < 1 - 1e-12) == (phi * d * dt < 2 and k * dt < 2 * d)
+
+
+def test_lambda_0_output_and_n_shape(panda_plane):
+    """tick_000_real's and decoupled_control's output Lambda_0 is (J M^-1 J^T)^-1 from
+    Pinocchio (4 seeded states, to 1e-9 relative; measured ~1e-14), symmetric; N is 6 x r in
+    the manifest and the outputs, also for panda_push's r = 1 (shape (6, 1), not (6,))."""
+    task, module = panda_plane
+    rng = np.random.default_rng(3)
+    for _ in range(4):
+        x = _inputs(rng)
+        M, _, J, _ = _pinocchio(task, x["q"], x["q_dot"])
+        expected = np.linalg.inv(J @ np.linalg.solve(M, J.T))
+        real = module["tick_000_real"](**x)
+        c = module["contact"](q=x["q"], q_dot=x["q_dot"], v_e=x["v_e"])
+        dec = module["decoupled_control"](
+            q=x["q"], q_dot=x["q_dot"], N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"],
+            **{k: x[k] for k in ("Phi_e", "b_e", "A", "B", "theta_dot_prime_u", "tau_0")},
+            f_c_u=c["N"] @ x["alpha_d"])
+        for out in (real, dec):
+            assert rel_err(out["Lambda_0"], expected) < 1e-9
+            assert np.array_equal(out["Lambda_0"], out["Lambda_0"].T)
+    push = load(ROOT / "generated" / "panda_push")
+    assert [p["shape"] for p in push.manifest["functions"]["contact"]["outputs"]
+            if p["name"] == "N"] == [[6, 1]]
+    q = np.zeros(push.manifest["robot"]["nq"])
+    assert push["contact"](q=q, q_dot=np.zeros(q.size), v_e=np.zeros(6))["N"].shape == (6, 1)
