@@ -8,8 +8,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from hybridgen.runtime.simulation.dual_arm import SIDES, Workcell, distribute, solve_13
+from hybridgen.runtime.simulation.integrator import State
+
 ROBOTS = Path(__file__).resolve().parents[1] / "tasks" / "robots"
-SIDES = ("left", "right")
 
 
 @pytest.mark.parametrize("side", SIDES)
@@ -45,3 +47,58 @@ def test_scara_urdf_dynamics_are_those_of_a_scara(side: str) -> None:
     pin.framesForwardKinematics(model, data, np.zeros(4))
     base = np.array([0.0, 0.35 if side == "left" else -0.35])
     assert np.isclose(np.linalg.norm(data.oMf[frame].translation[:2] - base), 0.8)
+
+
+def _seeded_states(cell: Workcell, count: int) -> list[State]:
+    """Rod centres in a 10 cm box, velocities drawn in the null space of every constraint."""
+    rng = np.random.default_rng(6)
+    states = []
+    for _ in range(count):
+        x0 = cell.initial_state(tuple(np.array([0.5, 0.0, 0.0]) + rng.uniform(-0.05, 0.05, 3)))
+        C = cell.constraint_rows(x0)
+        _, S, Vt = np.linalg.svd(C)
+        Z = Vt[int((S > 1e-9 * S[0]).sum()):].T
+        states.append(State(x0.q, Z @ rng.normal(size=Z.shape[1])))
+    return states
+
+
+def test_combined_operational_space_model_matches_the_closed_chain() -> None:
+    """(13) with Lambda_0 = Lambda_0l + Lambda_0r + Lambda_0o, mu_0 + p_0 likewise and f the
+    arms' total force (from each arm's own URDF model) gives the rod's acceleration and the
+    contact forces of the direct KKT solve of the closed chain (one Pinocchio tree, the right
+    hinge welded to the rod); the distribution of f to the joints realises f with no squeeze."""
+    cell = Workcell()
+    rng = np.random.default_rng(13)
+    for x in _seeded_states(cell, 20):
+        osp = cell.operational_space(x)
+        assert np.linalg.eigvalsh(osp.Lambda_0).min() > 1e-4
+        for side in SIDES:  # the arms carry nothing along the structural direction N_b
+            assert np.allclose(osp.Lambda[side] @ osp.N_b, 0.0, atol=1e-10)
+            assert np.allclose(osp.N_b.T @ osp.G[side], 0.0, atol=1e-12)
+        # the rate term of N_b is the same through either arm
+        assert np.isclose(osp.N_b[:, 0] @ osp.c["left"], osp.N_b[:, 0] @ osp.c["right"],
+                          rtol=1e-9, atol=1e-12)
+        N_c = cell.contact_normals(x)
+        rates = cell.contact_rates(x, osp)
+        tau = rng.normal(scale=5.0, size=10)
+        tau[[4, 9]] = 0.0
+        direct = cell.solve(0.0, x, tau, stabilize=False)
+        assert direct.loop_rank == 5
+        theta_dot, alpha = solve_13(osp, osp.force(tau), N_c, rates)
+        scale = np.abs(direct.theta_dot).max()
+        assert np.abs(theta_dot - direct.theta_dot).max() < 1e-10 * scale
+        assert np.allclose(alpha[:2], direct.alpha, rtol=1e-9, atol=1e-9)
+        f = rng.normal(scale=10.0, size=6)
+        tau_f = distribute(osp, f)
+        assert tau_f[4] == tau_f[9] == 0.0
+        f_l, f_r = osp.B["left"] @ tau_f[:4], osp.B["right"] @ tau_f[5:9]
+        residual = f - f_l - f_r
+        assert np.allclose(residual - osp.N_b[:, 0] * (osp.N_b[:, 0] @ residual), 0.0,
+                           atol=1e-9)
+        assert abs(osp.axis @ (f_l[:3] - f_r[:3])) < 1e-9
+        expected, _ = solve_13(osp, f, N_c, rates)
+        realised = cell.solve(0.0, x, tau_f, stabilize=False).theta_dot
+        assert np.abs(realised - expected).max() < 1e-10 * np.abs(expected).max()
+        squeezed = distribute(osp, f, squeeze=7.5)
+        f_l, f_r = osp.B["left"] @ squeezed[:4], osp.B["right"] @ squeezed[5:9]
+        assert np.isclose(osp.axis @ (f_l[:3] - f_r[:3]) / 2, 7.5)

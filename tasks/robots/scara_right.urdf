@@ -22,12 +22,12 @@
       <inertia ixx="0.01220" ixy="0" ixz="0" iyy="0.07531" iyz="0" izz="0.07751"/></inertial>
   </link>
   <!-- quill (ball-screw spline): 0.02 m x 0.02 m x 0.40 m, 1.5 kg -->
-  <link name="scara_right_quill">
+  <link name="scara_right_quill_shaft">
     <inertial><origin xyz="0 0 0.0"/><mass value="1.5"/>
       <inertia ixx="0.02005" ixy="0" ixz="0" iyy="0.02005" iyz="0" izz="0.00010"/></inertial>
   </link>
   <!-- wrist and flange: 0.08 x 0.08 x 0.06 m, 0.8 kg -->
-  <link name="scara_right_wrist">
+  <link name="scara_right_wrist_body">
     <inertial><origin xyz="0 0 -0.03"/><mass value="0.8"/>
       <inertia ixx="0.00067" ixy="0" ixz="0" iyy="0.00067" iyz="0" izz="0.00085"/></inertial>
   </link>
@@ -41,14 +41,14 @@
     <axis xyz="0 0 1"/><limit lower="-2.740" upper="2.740" effort="100" velocity="6.5"/>
   </joint>
   <joint name="scara_right_quill" type="prismatic">
-    <parent link="scara_right_link2"/><child link="scara_right_quill"/><origin xyz="0.375 0 0"/>
+    <parent link="scara_right_link2"/><child link="scara_right_quill_shaft"/><origin xyz="0.375 0 0"/>
     <axis xyz="0 0 1"/><limit lower="-0.21" upper="0.0" effort="400" velocity="1.1"/>
   </joint>
   <joint name="scara_right_wrist" type="revolute">
-    <parent link="scara_right_quill"/><child link="scara_right_wrist"/><origin xyz="0 0 -0.20"/>
+    <parent link="scara_right_quill_shaft"/><child link="scara_right_wrist_body"/><origin xyz="0 0 -0.20"/>
     <axis xyz="0 0 1"/><limit lower="-6.283" upper="6.283" effort="20" velocity="34.0"/>
   </joint>
   <joint name="scara_right_flange_joint" type="fixed">
-    <parent link="scara_right_wrist"/><child link="scara_right_flange"/><origin xyz="0 0 -0.06"/>
+    <parent link="scara_right_wrist_body"/><child link="scara_right_flange"/><origin xyz="0 0 -0.06"/>
   </joint>
 </robot>
