@@ -8,6 +8,8 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from hybridgen.runtime.scenarios.dual_arm import dual_arm_scenario, plot_powers
+from hybridgen.runtime.scenarios.plots import recorded_figures
 from hybridgen.runtime.simulation.dual_arm import SIDES, Workcell, distribute, solve_13
 from hybridgen.runtime.simulation.integrator import State
 
@@ -102,3 +104,36 @@ def test_combined_operational_space_model_matches_the_closed_chain() -> None:
         squeezed = distribute(osp, f, squeeze=7.5)
         f_l, f_r = osp.B["left"] @ squeezed[:4], osp.B["right"] @ squeezed[5:9]
         assert np.isclose(osp.axis @ (f_l[:3] - f_r[:3]) / 2, 7.5)
+
+
+def test_decoupled_law_on_the_workcell_and_the_power_monitor(tmp_path: Path) -> None:
+    """Law (21) with the filters of (24)-(25) on the closed-chain plant: the contact forces are
+    the commanded ones and the rod's relative acceleration is Omega_m theta'_u while both faces
+    hold, the projected power theta^T Omega_f(Lambda_0o) f'_meas stays at the constraint
+    drift's level, far below the total power (000 Fig. 6); when face 1 is withdrawn the
+    projected power jumps past the monitor's 1e-3 W within one sample (Fig. 7). Both
+    figures name the paper, label their axes with units and carry legends."""
+    held = dual_arm_scenario(duration=0.3)
+    assert np.abs(held["alpha"] - held["alpha_cmd"]).max() < 1e-8
+    assert np.abs(held["alpha"] - 10.0).max() < 1e-3
+    assert held["motion_residual"].max() < 1e-7
+    assert held["constraint_rate"].max() < 1e-8
+    total, projected = np.abs(held["power_total"]), np.abs(held["power_projected"])
+    assert total.max() > 1e-4
+    assert projected.max() < 1e-6 * total.max()
+    lost = dual_arm_scenario(duration=0.3, release_time=0.15)
+    before = lost["t"] < 0.15
+    assert np.abs(lost["power_projected"][before]).max() < 1e-9
+    trip = lost["t"][np.argmax(lost["tripped"] > 0)]
+    assert 0.15 <= trip <= 0.15 + 2.5e-3
+    assert np.abs(lost["power_projected"]).max() > 1e-3
+    assert np.all(lost["alpha_cmd"][lost["t"] > trip] == 0.0)
+    assert lost["separation"][-1] > 1e-4  # rod end 1 has moved through where its face was
+    with recorded_figures() as figs:
+        plot_powers(held, tmp_path / "fig6.png", 6, None)
+        plot_powers(lost, tmp_path / "fig7.png", 7, 0.15)
+    assert {p.name for p in figs} == {"fig6.png", "fig7.png"}
+    for fig in figs.values():
+        assert fig._suptitle.get_text().startswith("paper 000 (Featherstone")
+        for ax in fig.axes:
+            assert "[W]" in ax.get_ylabel() and ax.get_legend() is not None

@@ -194,6 +194,13 @@ class Workcell:
                  for f, n in zip(self.ends, self.normals, strict=True)]
         return np.vstack(rows)
 
+    def separation(self, x: State, i: int) -> float:
+        """n_i . (p_i - p_i0) (m): how far rod end i has moved along its face's normal from
+        where it touched (positive: through where a withdrawn face was)."""
+        assert self._touch is not None, "call initial_state first"
+        pin.framesForwardKinematics(self.model, self.data, x.q)
+        return float(self.normals[i] @ (self.data.oMf[self.ends[i]].translation - self._touch[i]))
+
     def active(self, t: float) -> list[int]:
         return [i for i in range(2) if t < self.release_times[i]]
 
