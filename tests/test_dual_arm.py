@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
+import shutil
+import subprocess
+import tempfile
 from pathlib import Path
 
+import casadi as cs
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from hybridgen.derive.c_text import inline_min_max, void_unused_parameters
 from hybridgen.runtime.scenarios.dual_arm import dual_arm_scenario, plot_powers
 from hybridgen.runtime.scenarios.plots import recorded_figures
-from hybridgen.runtime.simulation.dual_arm import SIDES, Workcell, distribute, solve_13
+from hybridgen.runtime.simulation.dual_arm import (
+    SIDES,
+    RodSpec,
+    Workcell,
+    distribute,
+    solve_13,
+)
 from hybridgen.runtime.simulation.integrator import State
 
 ROBOTS = Path(__file__).resolve().parents[1] / "tasks" / "robots"
@@ -137,3 +148,57 @@ def test_decoupled_law_on_the_workcell_and_the_power_monitor(tmp_path: Path) -> 
         assert fig._suptitle.get_text().startswith("paper 000 (Featherstone")
         for ax in fig.axes:
             assert "[W]" in ax.get_ylabel() and ax.get_legend() is not None
+
+
+def _symbolic_model():
+    from hybridgen.derive.dual_arm import build_dual_arm_model
+    from hybridgen.derive.models import load_urdf
+
+    rod = RodSpec()
+    robots = [load_urdf(ROBOTS / f"scara_{s}.urdf", f"scara_{s}_flange") for s in SIDES]
+    return build_dual_arm_model(*robots, rod.mass, np.asarray(rod.inertia().inertia),
+                                rod.grip, rod.hinge_drop)
+
+
+def _reference_outputs(osp) -> list[np.ndarray]:
+    return [osp.Lambda_0, osp.mu_p, osp.B["left"], osp.B["right"], osp.N_b[:, 0],
+            np.array([osp.b_rate]), osp.theta]
+
+
+def _inputs(x: State) -> list[np.ndarray]:
+    q, v = x.q, x.v
+    return [q[:4], v[:4], q[4:5], v[4:5], q[5:9], v[5:9], v[9:10]]
+
+
+def test_symbolic_dual_arm_model_matches_pinocchio_and_compiles() -> None:
+    """derive/dual_arm.py's CasADi function equals the Pinocchio reference (< 1e-12 relative,
+    matrix max-norm) on seeded states; its C (CasADi's generator) compiles with -std=c99
+    -pedantic -Wall -Wextra -Werror (after derive/c_text.py's passes, as make codegen does) and
+    agrees with the evaluator to 1e-13."""
+    fn = _symbolic_model()
+    cell = Workcell()
+    states = _seeded_states(cell, 20)
+    for x in states:
+        out = fn(*_inputs(x))
+        for name, got, ref in zip(fn.name_out(), out, _reference_outputs(
+                cell.operational_space(x)), strict=False):
+            got = np.asarray(got).reshape(ref.shape)
+            assert np.abs(got - ref).max() <= 1e-12 * max(np.abs(ref).max(), 1.0), name
+        assert float(out[-1]) > 1e-3  # the Cholesky of G^T G, both arms away from singularity
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    with tempfile.TemporaryDirectory() as tmp:
+        gen = cs.CodeGenerator("dual_arm_model.c", {"with_header": False, "verbose": False})
+        gen.add(fn)
+        source = Path(gen.generate(tmp + "/"))
+        source.write_text(inline_min_max(void_unused_parameters(source.read_text(),
+                                                                ["dual_arm_model"])))
+        lib = Path(tmp) / "dual_arm_model.so"
+        subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O1",
+                        "-fPIC", "-shared", str(source), "-o", str(lib), "-lm"], check=True)
+        compiled = cs.external("dual_arm_model", str(lib))
+        for x in states[:5]:
+            for a, b in zip(compiled(*_inputs(x)), fn(*_inputs(x)), strict=True):
+                a, b = np.asarray(a), np.asarray(b)
+                assert np.abs(a - b).max() <= 1e-13 * max(np.abs(b).max(), 1.0)
