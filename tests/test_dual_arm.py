@@ -202,3 +202,17 @@ def test_symbolic_dual_arm_model_matches_pinocchio_and_compiles() -> None:
             for a, b in zip(compiled(*_inputs(x)), fn(*_inputs(x)), strict=True):
                 a, b = np.asarray(a), np.asarray(b)
                 assert np.abs(a - b).max() <= 1e-13 * max(np.abs(b).max(), 1.0)
+
+
+@pytest.mark.parametrize(("field", "value", "match"), [
+    ("grip", 0.35, "RodSpec.grip"), ("mass", 0.0, "RodSpec.mass"),
+    ("hinge_drop", -0.01, "RodSpec.hinge_drop"),
+    ("normals", ((0.0, 0.0, 1.0), (0.0, 0.0, 0.0)), "RodSpec.normals")])
+def test_bad_rod_is_refused_naming_the_field(field: str, value: object, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        RodSpec(**{field: value})  # type: ignore[arg-type]
+
+
+def test_a_rod_out_of_reach_is_refused() -> None:
+    with pytest.raises(ValueError, match="out of the left arm's reach"):
+        Workcell().initial_state((1.2, 0.0, 0.0))

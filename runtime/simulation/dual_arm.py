@@ -60,6 +60,19 @@ class RodSpec:
     hinge_drop: float = 0.05
     normals: tuple[tuple[float, float, float], ...] = ((0.0, 0.3, -1.0), (1.0, -0.2, 0.3))
 
+    def __post_init__(self) -> None:
+        for name in ("length", "mass", "radius"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"RodSpec.{name} must be positive, got {getattr(self, name)}")
+        if not 0 < self.grip < self.length / 2:
+            raise ValueError(f"RodSpec.grip must lie in (0, length/2 = {self.length / 2}) m, "
+                             f"got {self.grip}")
+        if not self.hinge_drop >= 0:
+            raise ValueError(f"RodSpec.hinge_drop must be >= 0 m, got {self.hinge_drop}")
+        if len(self.normals) != 2 or any(
+                np.shape(n) != (3,) or not np.linalg.norm(n) > 0 for n in self.normals):
+            raise ValueError(f"RodSpec.normals must be two non-zero 3-vectors, got {self.normals}")
+
     def inertia(self) -> pin.Inertia:
         m, r, L = self.mass, self.radius, self.length
         ixx = m * (3 * r * r + L * L) / 12
@@ -174,7 +187,11 @@ class Workcell:
             d = target - base
             a1, a2 = 0.425, 0.375
             c2 = (d @ d - a1 * a1 - a2 * a2) / (2 * a1 * a2)
-            q2 = sign * np.arccos(np.clip(c2, -1.0, 1.0))
+            if not -1.0 < c2 < 1.0:
+                raise ValueError(f"initial_state: centre {tuple(c)} puts the grip "
+                                 f"{tuple(target)} out of the {('left', 'right')[k]} arm's reach"
+                                 f" ({a1 - a2:.3f} to {a1 + a2:.3f} m from its shoulder)")
+            q2 = sign * np.arccos(c2)
             q1 = np.arctan2(d[1], d[0]) - np.arctan2(a2 * np.sin(q2), a1 + a2 * np.cos(q2))
             q3 = c[2] - (0.387 - 0.26 - self.rod.hinge_drop)
             q[5 * k:5 * k + 4] = [q1, q2, q3, -q1 - q2]
