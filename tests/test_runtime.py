@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ctypes
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -180,6 +181,33 @@ def test_batch_reports_every_element(modules):
     empty = fn.batch(q=np.zeros((0, 7)), q_dot=np.zeros((0, 7)), q_ddot=np.zeros((0, 7)))
     assert empty["tau"].shape == (0, 7)
     assert fn.last_status == 0 and fn.last_batch_status.shape == (0,)
+
+
+def test_batch_buffers_are_reused_only_when_no_result_is_alive(modules):
+    """A batch of the same K reuses the kept output buffer only once every array returned from
+    it is gone: a held result keeps its values (no aliasing), a refused row of a reused buffer
+    is zeros again, and a reused buffer's rows equal a fresh batch's."""
+    fn = modules["panda"]["dynamics"]
+    rng = np.random.default_rng(11)
+    Q1, Q2 = rng.uniform(-2, 2, (2, 5, 7))
+    V = rng.standard_normal((5, 7))
+    first = fn.batch(q=Q1, q_dot=V)
+    held = {k: v.copy() for k, v in first.items()}
+    second = fn.batch(q=Q2, q_dot=V)  # `first` is alive: a new buffer
+    for k, v in held.items():
+        assert np.array_equal(first[k], v), k
+    assert not np.shares_memory(first["M"], second["M"])
+    M2 = second["M"].copy()
+    buffer = weakref.ref(second["M"].base)  # without keeping it alive
+    del first, second
+    Q2[3, 0] = np.nan
+    third = fn.batch(q=Q2, q_dot=V, raise_on_error=False)  # only the kept buffer is left
+    assert buffer() is not None and third["M"].base is buffer()
+    assert fn.last_batch_status.tolist() == [0, 0, 0, -2, 0]
+    assert not third["M"][3].any() and np.array_equal(third["M"][[0, 1, 2, 4]], M2[[0, 1, 2, 4]])
+    other = fn.batch(q=Q1[:4], q_dot=V[:4])  # another K: a new buffer
+    assert not np.shares_memory(other["M"], third["M"])
+    assert np.array_equal(other["M"], held["M"][:4])
 
 
 def _raw_call(module, fn_name, values: np.ndarray):

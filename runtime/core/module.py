@@ -36,6 +36,7 @@ raise_on_error=False)`` never raises for a status and leaves the codes to
 from __future__ import annotations
 
 import ctypes
+import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -211,6 +212,8 @@ class GeneratedFunction:
         self._tolerances = {k: v for k, v in contract["tolerances"].items()}
         self.last_status = 0
         self.last_batch_status = np.zeros(0, dtype=np.intc)
+        self._batch_kept: tuple[np.ndarray, np.ndarray] | None = None  # _batch_buffers
+        self._batch_sole = 0
         self.inputs = _layouts(spec["inputs"])  # type: ignore[arg-type]
         self.outputs = _layouts(spec["outputs"])  # type: ignore[arg-type]
         self._n_in = sum(p.size for p in self.inputs)
@@ -442,13 +445,20 @@ class GeneratedFunction:
         raises ``StatusError``. ``raise_on_error=False``: nothing raises for a status; refused
         elements' outputs are zero, degraded (positive) ones keep theirs, and the caller reads
         ``last_batch_status``. Wrong names, shapes or dtypes raise ``InputError`` either way.
-        Non-finite entries are left to the C (NONFINITE_INPUT per element)."""
+        Non-finite entries are left to the C (NONFINITE_INPUT per element).
+
+        The (K, n_in) and (K, n_out) buffers of the latest batch are kept and used again by
+        the next batch of the same K once none of the returned arrays is alive (the output
+        buffer's reference count is back to the function's own): a fresh 100 000-row output
+        buffer is 100 MB of first-touch page faults, about 200 ns a row (docs/performance.md).
+        Every row's outputs are written again by the C (the function's or, refused, zeros).
+        Like a single call (one shared workspace), a function object is not for concurrent
+        batches from several threads."""
         arrays = self._check(inputs, batch=True, finite=False)
         count = next(iter(arrays.values())).shape[0]
-        flat_in = np.empty((count, self._n_in), dtype=DOUBLE)
+        flat_in, flat_out = self._batch_buffers(count)
         for port in self.inputs:
             flat_in[:, port.offset : port.offset + port.size] = port.to_flat(arrays[port.name])
-        flat_out = np.empty((count, self._n_out), dtype=DOUBLE)
         status = np.zeros(count, dtype=np.intc)
         worst = self._batch(count, _ptr(flat_in), _ptr(flat_out), _ptr(self._work), _ptr(status))
         self.last_batch_status = status
@@ -457,6 +467,22 @@ class GeneratedFunction:
             self._raise_for_element(int(np.flatnonzero(status < 0)[0]), arrays)
         return {p.name: p.from_flat(flat_out[:, p.offset : p.offset + p.size])
                 for p in self.outputs}
+
+    def _batch_buffers(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """(flat_in, flat_out) for a batch of ``count``: the kept pair when it has ``count``
+        rows and no array returned from it is alive, else a new pair (then kept). The output
+        buffer's reference count is read by the same expression on the kept tuple when it is
+        made and when it is tested, so the test does not depend on how the interpreter counts
+        its own temporaries."""
+        kept = self._batch_kept
+        if (kept is not None and kept[1].shape[0] == count
+                and sys.getrefcount(kept[1]) == self._batch_sole):
+            return kept
+        kept = (np.empty((count, self._n_in), dtype=DOUBLE),
+                np.empty((count, self._n_out), dtype=DOUBLE))
+        self._batch_kept = kept
+        self._batch_sole = sys.getrefcount(kept[1])
+        return kept
 
     def _raise_for_element(self, k: int, arrays: Mapping[str, np.ndarray]) -> None:
         """The error of batch element ``k`` (refused): the single call's naming logic
