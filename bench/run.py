@@ -53,6 +53,7 @@ SEED = 5
 # Issue 5 targets (this machine class, default flags).
 TARGETS = {
     "decoupled_control_ns": 1000.0, "decoupled_control_ratio": 5.0,
+    "tick_ratio": 6.0, "tick_cold_ratio": 3.0,  # issue 18: panda_rod tick_000 vs Pinocchio's
     "dynamics_ns": 700.0, "dynamics_ratio": 4.0,
     "p99_over_median": 1.5, "python_overhead_ns": 2000.0, "batch_per_s": 1e6,
     "codegen_s": 15.0, "scaling_exponent": 2.0,
@@ -64,6 +65,13 @@ COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
            "surface_coordinates", "cole_control", "tick_001")
 TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
                "tick_001": ("surface_coordinates", "cole_control")}
+# Timed cold as well (timing.h bench_time_cold: 1 ms sleeps, then sleeps and a cache sweep),
+# on both sides: the ticks in every task, dynamics where the task has a tick or is panda's.
+COLD = ("dynamics", "tick_000", "tick_001")
+COLD_CALLS = 1000
+# The sweep reads 1.5 x the last-level cache, at most SWEEP_MAX_BYTES (a 480 MiB L3 would take
+# 80 ms a sample: see docs/performance.md); results.json says whether it covers the LLC.
+SWEEP_MAX_BYTES = 32 << 20
 # Simulated caches (size, associativity, line; bytes), fixed so that the counts do not depend
 # on the host: 32 KiB 8-way first-level caches and an 8 MiB last level, 64-byte lines.
 COUNT_KEYS = ("instructions", "I1_misses", "D1_misses")
@@ -145,8 +153,9 @@ def stacked(fn: GeneratedFunction, pool: list[dict[str, np.ndarray]], count: int
 
 # --- building and running ------------------------------------------------------------------------
 
-def _run_json(cmd: list[str]) -> list[dict[str, Any]]:
-    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+def _run_json(cmd: list[str], env: dict[str, str] | None = None) -> list[dict[str, Any]]:
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False,
+                          env={**os.environ, **(env or {})})
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed ({proc.returncode}):\n{proc.stderr}")
     return [json.loads(line) for line in proc.stdout.splitlines() if line.strip()]
@@ -183,9 +192,11 @@ def cmeel_prefix() -> Path:
 
 
 def build_pinocchio(build: Path) -> Path:
-    """bench/pinocchio_pipeline.cpp against the wheel's headers and library (cached by the
-    source's hash; about a minute to compile). Boost MPL limits as Pinocchio's CMake sets
-    them; -O2 and no -march=native (Eigen's alignment ABI must match the wheel's)."""
+    """bench/pinocchio_pipeline.cpp against the wheel's headers and library (cached in
+    ``build`` by the sources' hash, written under a temporary name and renamed, so that
+    concurrent runs never see half an executable; about a minute to compile on an idle
+    machine, 11 on a loaded one). Boost MPL limits as Pinocchio's CMake sets them; -O2 and no
+    -march=native (Eigen's alignment ABI must match the wheel's)."""
     prefix = cmeel_prefix()
     eigen = prefix / "include" / "eigen3"
     if not (eigen / "Eigen").is_dir():
@@ -199,12 +210,15 @@ def build_pinocchio(build: Path) -> Path:
     defines = ["-DBOOST_MPL_LIMIT_LIST_SIZE=30", "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30",
                "-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
                "-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION", "-DNDEBUG"]
+    build.mkdir(parents=True, exist_ok=True)
+    partial = exe.with_name(f"{exe.name}.{os.getpid()}.partial")
     cmd = ["g++", "-O2", "-std=c++17", "-Wno-deprecated-declarations", *defines,
-           f"-I{prefix / 'include'}", f"-I{eigen}", f"-I{BENCH}", str(source), "-o", str(exe),
-           f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
+           f"-I{prefix / 'include'}", f"-I{eigen}", f"-I{BENCH}", str(source), "-o",
+           str(partial), f"-L{prefix / 'lib'}", "-lpinocchio_default", "-lboost_serialization",
            f"-Wl,-rpath,{prefix / 'lib'}"]
     print("building the Pinocchio pipeline (about a minute) ...", flush=True)
     subprocess.run(cmd, check=True)
+    os.replace(partial, exe)
     return exe
 
 
@@ -269,12 +283,13 @@ def text_sizes(task: str, functions: list[str], obj: Path) -> dict[str, dict[str
 
 def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe: Path | None,
                rng: np.random.Generator, python_calls: int, batch_count: int,
-               count_calls: tuple[int, int]) -> dict[str, Any]:
+               count_calls: tuple[int, int], cold: dict[str, int]) -> dict[str, Any]:
     """C (and Pinocchio) timings of every function of the task; on the same pools, the Python
     single-call cost of `dynamics` and `decoupled_control` and, if ``batch_count``, the
     `.batch` throughput of `dynamics`; cachegrind counts per call (``count_calls``) of the
     COUNTED functions on both sides, .text per function, and per fused tick the counts of its
-    separate stages together."""
+    separate stages together; the COLD functions also cold (``cold``: calls and sweep bytes;
+    dynamics only in a task with a tick or panda)."""
     folder = ROOT / "generated" / task_name
     manifest = json.loads((folder / "manifest.json").read_text())
     task = load_task(ROOT / "tasks" / manifest["task"]["file"])
@@ -282,17 +297,23 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
     out = build / task_name
     out.mkdir(parents=True, exist_ok=True)
     functions = list(manifest["functions"])
+    has_tick = any(f in functions for f in TICK_STAGES)
+    cold_names = [f for f in COLD if f in functions
+                  and (f != "dynamics" or has_tick or task_name == "panda")]
+    cold_env = {"BENCH_COLD": ",".join(cold_names), "BENCH_COLD_CALLS": str(cold["calls"]),
+                "BENCH_SWEEP_BYTES": str(cold["sweep_bytes"])}
     pools, redrawn = {}, {}
     for name in functions:
         pools[name], redrawn[name] = input_pool(module[name], task.robot.model, rng, POOL_SIZE)
         write_pool(module[name], pools[name], out / f"{name}.in")
     harness, obj = build_harness(task_name, functions, out)
-    lines = _run_json([str(harness), str(out), str(calls), str(reps)])
+    lines = _run_json([str(harness), str(out), str(calls), str(reps)], cold_env)
     header, stats = lines[0], {str(s["name"]): s for s in lines[1:]}
     result: dict[str, Any] = {"task": task_name, "harness": header, "functions": {}}
     for name in functions:
         entry = {"sx_operations": manifest["functions"][name]["sx_operations"],
-                 "c": stats[name], "failed_draws": redrawn[name]}
+                 "c": stats[name], "failed_draws": redrawn[name],
+                 "stack_bytes": manifest["functions"][name]["stack_bytes"]}
         result["functions"][name] = entry
     for name, size in text_sizes(task_name, functions, obj).items():
         result["functions"][name]["text_bytes"] = size
@@ -302,11 +323,16 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
                 [str(harness), str(out), "1", "1"], name, count_calls, out)
     if pinocchio_exe is not None and "dynamics" in functions:
         result["pinocchio"] = bench_pinocchio(task, module, pools, out, pinocchio_exe, calls,
-                                              reps)
+                                              reps, cold_env)
         for name, pstats in result["pinocchio"]["timing"].items():
             entry = result["functions"][name]
             entry["pinocchio"] = pstats
             entry["ratio"] = pstats["median_ns"] / max(entry["c"]["median_ns"], 1e-9)
+            if "cold" in pstats and "cold" in entry["c"]:
+                entry["cold_ratio"] = {
+                    f"{mode}_{stat}": pstats["cold"][mode][stat]
+                    / max(entry["c"]["cold"][mode][stat], 1e-9)
+                    for mode in ("sleep", "sweep") for stat in ("median_ns", "p99_ns")}
             entry["pinocchio_counts"] = count_per_call(
                 result["pinocchio"]["command"], name, count_calls, out / "pinocchio")
             entry["count_ratio"] = count_ratio(entry["pinocchio_counts"], entry["counts"])
@@ -321,24 +347,34 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
     return result
 
 
-def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps: int
-                    ) -> dict[str, Any]:
-    """Run the C++ pipeline on the same pools; check its outputs against the generated C."""
+def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps: int,
+                    cold_env: dict[str, str]) -> dict[str, Any]:
+    """Run the C++ pipeline on the same pools; check its outputs against the generated C.
+    tick_000 runs where the task has it and vertex contacts (the pipeline builds N from them)."""
     model_file = out / "model.bin"
     task.robot.model.saveToBinary(str(model_file))
     has_dec = "decoupled_control" in pools
     rank = task.contact.rank if has_dec else 0
+    tick, contact = "-", out / "contact.in"
+    if has_dec and "tick_000" in pools and task.contact.kind == "vertices":
+        tick = str(out / "tick_000.in")
+        np.hstack([task.contact.positions, task.contact.normals]).astype(np.float64).tofile(
+            contact)
     command = [str(exe), str(model_file), str(task.robot.frame_id), str(rank),
-               str(out / "dynamics.in"), str(out / "decoupled_control.in")]
+               str(out / "dynamics.in"), str(out / "decoupled_control.in"), tick, str(contact)]
     (out / "pinocchio").mkdir(exist_ok=True)
-    lines = _run_json([*command, str(calls), str(reps), str(out)])
+    lines = _run_json([*command, str(calls), str(reps), str(out)], cold_env)
     timing = {str(s["name"]): s for s in lines[1:]}
     agreement = {}
+    law = ["tau_unsaturated", "f", "theta_dot_prime_cmd", "f_c_cmd"]
     compared = {"dynamics": ["M", "h", "g", "oMf", "J", "J_dot_q_dot"],
                 # the law before saturation: Pinocchio computes no effort limits
-                "decoupled_control": ["tau_unsaturated", "f", "theta_dot_prime_cmd", "f_c_cmd"]}
+                "decoupled_control": law,
+                # every output but T's basis-dependent ones, the saturation and the checks
+                "tick_000": [*law, "z_next", "power", "power_projected", "N", "theta",
+                             "T_dot_beta", "alpha_meas"]}
     for name, ports in compared.items():
-        if name not in pools:
+        if name not in timing:
             continue
         fn = module[name]
         gen = fn.batch(**stacked(fn, pools[name], len(pools[name])))
@@ -367,8 +403,8 @@ def count_ratio(a: dict[str, float], b: dict[str, float]) -> dict[str, float | N
 
 def tick_counts(functions: dict[str, Any], tick: str) -> dict[str, Any]:
     """A fused tick's cachegrind counts and .text against its separate stages' together (each
-    stage counted in its own loop), and against Pinocchio's decoupled_control where measured
-    (the part of the tick Pinocchio's pipeline computes: a lower bound of its tick)."""
+    stage counted in its own loop), and Pinocchio's decoupled_control alone where measured
+    (the tick's ratio to Pinocchio's whole tick is the tick's own ``count_ratio``)."""
     stages = TICK_STAGES[tick]
     separate = {k: sum(functions[f]["counts"][k] for f in stages) for k in COUNT_KEYS}
     entry: dict[str, Any] = {
@@ -379,6 +415,9 @@ def tick_counts(functions: dict[str, Any], tick: str) -> dict[str, Any]:
     if tick == "tick_000" and pin_dec is not None:
         entry["pinocchio_decoupled_control"] = pin_dec
         entry["pinocchio_decoupled_control_over_fused"] = count_ratio(pin_dec, entry["fused"])
+    if "pinocchio_counts" in functions[tick]:
+        entry["pinocchio_tick"] = functions[tick]["pinocchio_counts"]
+        entry["pinocchio_tick_over_fused"] = functions[tick]["count_ratio"]
     return entry
 
 
@@ -502,6 +541,42 @@ def plot_scaling(data: dict[str, Any], path: Path) -> None:
 
 # --- report --------------------------------------------------------------------------------------
 
+def cpu0_caches() -> list[dict[str, Any]]:
+    """CPU 0's caches as the kernel reports them (/sys/devices/system/cpu/cpu0/cache/index*:
+    level, type, size in bytes, ways, line), or sysconf's where sysfs has none."""
+    def read(index: Path, name: str) -> str:
+        f = index / name
+        return f.read_text().strip() if f.is_file() else ""
+
+    rows: list[dict[str, Any]] = []
+    for index in sorted(Path("/sys/devices/system/cpu/cpu0/cache").glob("index*")):
+        size = read(index, "size")
+        scale = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30}.get(size[-1:], 1)
+        rows.append({"level": int(read(index, "level") or 0), "type": read(index, "type"),
+                     "bytes": int(size.rstrip("KMG") or 0) * scale,
+                     "ways": int(read(index, "ways_of_associativity") or 0),
+                     "line": int(read(index, "coherency_line_size") or 0)})
+    if not rows:
+        for level, name in ((1, "LEVEL1_DCACHE"), (2, "LEVEL2_CACHE"), (3, "LEVEL3_CACHE")):
+            try:
+                nbytes = os.sysconf(f"SC_{name}_SIZE")
+            except (ValueError, OSError):
+                continue
+            if nbytes > 0:
+                rows.append({"level": level, "type": "Data" if level == 1 else "Unified",
+                             "bytes": nbytes, "ways": 0, "line": 64})
+    return rows
+
+
+def cold_setup(calls: int) -> dict[str, Any]:
+    """The cold timing's parameters: calls per mode, and the sweep: 1.5 x the last-level
+    cache, capped at SWEEP_MAX_BYTES (then it does not cover the LLC, and says so)."""
+    llc = max((c["bytes"] for c in cpu0_caches()), default=0)
+    sweep = min(llc * 3 // 2, SWEEP_MAX_BYTES) if llc else SWEEP_MAX_BYTES
+    return {"calls": calls, "sweep_bytes": sweep, "llc_bytes": llc,
+            "sweep_covers_llc": bool(llc) and sweep > llc, "period": "1 ms sleep (+ sweep)"}
+
+
 def machine() -> dict[str, Any]:
     cpu = platform.processor()
     try:
@@ -517,9 +592,13 @@ def machine() -> dict[str, Any]:
     lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
     caches = {m.group(1): m.group(2).strip() for m in
               re.finditer(r"^(L1d|L1i|L2|L3) cache:\s*(.*)$", lscpu, re.M)}
+    governor = Path("/sys/devices/system/cpu/cpu0/cpufreq/scaling_governor")
     valgrind = subprocess.run(["valgrind", "--version"], capture_output=True, text=True,
                               check=False).stdout.strip()
     return {"cpu": cpu, "cores": os.cpu_count(), "cpu_mhz": mhz, "caches": caches,
+            "cpu0_caches": cpu0_caches(),
+            "governor": governor.read_text().strip() if governor.is_file() else None,
+            "load_average": list(os.getloadavg()),
             "compiler": cc.splitlines()[0],
             "cflags": " ".join(f for f in CFLAGS if f not in ("-fPIC", "-shared")),
             "python": platform.python_version(), "pin": pin.__version__,
@@ -571,6 +650,33 @@ def count_table(results: list[dict[str, Any]]) -> str:
         f"{k} {v[0] // 1024} KiB {v[1]}-way" for k, v in CACHES.items()) + ")"
 
 
+def cold_table(results: list[dict[str, Any]]) -> str:
+    """Back to back, after 1 ms sleeps, and after sleeps and a cache sweep: median / p99 of the
+    generated C and of Pinocchio, the median ratios, .text and stack of each timed function."""
+    head = (f"{'task':16s} {'function':12s} {'b2b':>11s} {'sleep':>11s} {'sweep':>11s} "
+            f"{'Pin b2b':>11s} {'Pin sleep':>11s} {'Pin sweep':>11s} {'ratio b2b/sw':>12s} "
+            f"{'.text':>7s} {'stack':>6s}")
+    lines = [head, "-" * len(head)]
+
+    def pair(stats: dict[str, Any] | None) -> str:
+        return f"{stats['median_ns']:.0f}/{stats['p99_ns']:.0f}".rjust(11) if stats else " " * 11
+
+    for res in results:
+        for name, e in res["functions"].items():
+            if "cold" not in e["c"]:
+                continue
+            c, p = e["c"], e.get("pinocchio")
+            ratio = (f"{e['ratio']:.2f}/{e['cold_ratio']['sweep_median_ns']:.2f}"
+                     if "cold_ratio" in e else "")
+            lines.append(f"{res['task']:16s} {name:12s} {pair(c)} {pair(c['cold']['sleep'])} "
+                         f"{pair(c['cold']['sweep'])} {pair(p)} "
+                         f"{pair(p['cold']['sleep'] if p else None)} "
+                         f"{pair(p['cold']['sweep'] if p else None)} {ratio:>12s} "
+                         f"{sum(e['text_bytes'].values()):7d} {e['stack_bytes']:6d}")
+    return "\n".join(lines) + ("\n(median/p99 ns; sleep: one call per 1 ms sleep; sweep: per "
+                               "1 ms sleep and a read sweep, see results.json \"cold\")")
+
+
 def targets(results: list[dict[str, Any]], python: dict[str, Any],
             codegen: dict[str, float], scale: dict[str, Any]) -> list[dict[str, Any]]:
     by = {(r["task"], n): e for r in results for n, e in r["functions"].items()}  # type: ignore
@@ -588,6 +694,13 @@ def targets(results: list[dict[str, Any]], python: dict[str, Any],
           TARGETS["decoupled_control_ratio"], False)
     check("panda dynamics, C median [ns]", dyn["c"]["median_ns"], TARGETS["dynamics_ns"], True)
     check("panda dynamics, Pinocchio / C", dyn["ratio"], TARGETS["dynamics_ratio"], False)
+    tick = by[("panda_rod", "tick_000")]
+    check("panda_rod tick_000, Pinocchio / C back to back", tick["ratio"],
+          TARGETS["tick_ratio"], False)
+    check("panda_rod tick_000, Pinocchio / C instructions", tick["count_ratio"]["instructions"],
+          TARGETS["tick_ratio"], False)
+    check("panda_rod tick_000, Pinocchio / C cold (1 ms sleep + sweep), median",
+          tick["cold_ratio"]["sweep_median_ns"], TARGETS["tick_cold_ratio"], False)
     for label, e in (("panda_rod decoupled_control", dec), ("panda dynamics", dyn)):
         check(f"{label}, p99 / median over {e['c']['calls_per_rep']} calls",
               e["c"]["p99_ns"] / e["c"]["median_ns"], TARGETS["p99_over_median"], True)
@@ -622,17 +735,18 @@ def main(argv: list[str] | None = None) -> int:
     build = out / "build"
     build.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(SEED)
-    pinocchio_exe = build_pinocchio(build)
+    pinocchio_exe = build_pinocchio(BENCH / "build")  # shared by every --out: one compile
     batch_task = "panda" if "panda" in tasks else tasks[0]
+    cold = cold_setup(20 if args.quick else COLD_CALLS)
     results = []
     for task in tasks:
         print(f"timing {task} ...", flush=True)
         results.append(bench_task(task, build, args.calls, args.reps, pinocchio_exe, rng,
                                   2000 if args.quick else 20000,
                                   (10_000 if args.quick else 100_000) * (task == batch_task),
-                                  (100, 300) if args.quick else (1000, 3000)))
+                                  (100, 300) if args.quick else (1000, 3000), cold))
     report: dict[str, Any] = {"machine": machine(), "calls_per_rep": args.calls,
-                              "reps": args.reps, "tasks": results}
+                              "reps": args.reps, "cold": cold, "tasks": results}
     python: dict[str, Any] = {
         "single": {f"{res['task']}.{name}": cost for res in results
                    for name, cost in res.pop("python").items()},
@@ -642,6 +756,7 @@ def main(argv: list[str] | None = None) -> int:
     report["python"] = python
     print(table(results))
     print(count_table(results))
+    print(cold_table(results))
     print(json.dumps(python, indent=1))
     status = 0
     if not args.quick:

@@ -62,11 +62,14 @@ static int bench_cmp(const void* a, const void* b) {
   return (x > y) - (x < y);
 }
 
-/* Median cost of an empty timed region (subtracted from every sample). */
+/* Median cost of an empty timed region (subtracted from every sample); 0 in count mode
+ * (BENCH_COUNT_ONLY set: nothing is timed, and the sort's data-dependent instruction count
+ * would add noise to the counts). */
 static long long bench_timer_overhead(void) {
   enum { K = 20001 };
   static long long s[K];
   int k;
+  if (getenv("BENCH_COUNT_ONLY")) return 0;
   for (k = 0; k < K; ++k) { long long t0 = bench_now_ns(); s[k] = bench_now_ns() - t0; }
   qsort(s, K, sizeof s[0], bench_cmp);
   return s[K / 2];
@@ -119,21 +122,93 @@ static void bench_print_list(FILE* f, const char* key, const double* x, int n) {
   fprintf(f, "]");
 }
 
+/* The JSON fields of one function's back-to-back timing (the object left open). */
 static void bench_print_stats(FILE* f, const char* name, bench_stats st, long allocs, long bad) {
   fprintf(f, "{\"name\": \"%s\", \"median_ns\": %.1f, \"p99_ns\": %.1f, \"mean_ns\": %.1f, "
           "\"calls_per_rep\": %ld, \"calls\": %ld, \"allocations\": %ld, \"status_not_ok\": %ld",
           name, st.median_ns, st.p99_ns, st.mean_ns, st.calls / st.reps, st.calls, allocs, bad);
   bench_print_list(f, "rep_median_ns", st.rep_median_ns, st.reps);
   bench_print_list(f, "rep_p99_ns", st.rep_p99_ns, st.reps);
-  fprintf(f, "}");
 }
 
 /* Evaluates pool record k of ctx; returns a status (0 OK). */
 typedef int (*bench_run)(void* ctx, long k);
 
+/* Whether the comma-separated list BENCH_COLD names ``name``. */
+static int bench_cold_wanted(const char* name) {
+  const char* list = getenv("BENCH_COLD");
+  size_t n = strlen(name);
+  while (list && *list) {
+    const char* end = strchr(list, ',');
+    size_t len = end ? (size_t)(end - list) : strlen(list);
+    if (len == n && strncmp(list, name, n) == 0) return 1;
+    list = end ? end + 1 : NULL;
+  }
+  return 0;
+}
+
+static volatile unsigned bench_sweep_sink;
+
+/* Reads one byte per 64-byte line of buf[0, bytes): evicts what the caches held before. */
+static void bench_sweep(const volatile unsigned char* buf, size_t bytes) {
+  unsigned s = 0;
+  size_t i;
+  for (i = 0; i < bytes; i += 64) s += buf[i];
+  bench_sweep_sink += s;
+}
+
+/* Cold timing at a 1 kHz cadence: BENCH_COLD_CALLS (default 1000) samples of run(ctx, k %
+ * records), each after a 1 ms sleep (``sleep``) and each after a 1 ms sleep then a read sweep
+ * over a buffer of BENCH_SWEEP_BYTES (``sweep``; bench/run.py sets it larger than the
+ * last-level cache, up to a cap); prints ``, "cold": {...}`` with the median, p99 and mean of
+ * each and the mean period between the timed calls. */
+static void bench_time_cold(bench_run run, void* ctx, long records, long long overhead) {
+  const char* env = getenv("BENCH_COLD_CALLS");
+  const char* sweep_env = getenv("BENCH_SWEEP_BYTES");
+  long n = env ? atol(env) : 1000, k;
+  size_t bytes = sweep_env ? (size_t)atoll(sweep_env) : (size_t)32 << 20;
+  const struct timespec pause = {0, 1000000L};
+  static unsigned char* buf = NULL;
+  static size_t buf_bytes = 0;
+  long long* samples;
+  int mode;
+  if (n < 1) return;
+  if (buf_bytes < bytes) {
+    __libc_free(buf);
+    buf = (unsigned char*)__libc_malloc(bytes);
+    if (!buf) { fprintf(stderr, "bench: out of memory for the sweep\n"); exit(2); }
+    memset(buf, 1, bytes);
+    buf_bytes = bytes;
+  }
+  samples = (long long*)__libc_malloc(sizeof(long long) * (size_t)n);
+  if (!samples) { fprintf(stderr, "bench: out of memory\n"); exit(2); }
+  printf(", \"cold\": {\"calls\": %ld, \"sweep_bytes\": %zu", n, bytes);
+  for (mode = 0; mode < 2; ++mode) {
+    bench_stats st;
+    long long first = 0, last = 0;
+    for (k = 0; k < n; ++k) {
+      long long t0;
+      nanosleep(&pause, NULL);
+      if (mode == 1) bench_sweep(buf, bytes);
+      t0 = bench_now_ns();
+      run(ctx, k % records);
+      samples[k] = bench_now_ns() - t0 - overhead;
+      if (k == 0) first = t0;
+      last = t0;
+    }
+    st = bench_summarise(samples, n, 1);
+    printf(", \"%s\": {\"median_ns\": %.1f, \"p99_ns\": %.1f, \"mean_ns\": %.1f, "
+           "\"period_ns\": %.0f}", mode ? "sweep" : "sleep", st.median_ns, st.p99_ns,
+           st.mean_ns, n > 1 ? (double)(last - first) / (double)(n - 1) : 0.0);
+  }
+  printf("}");
+  __libc_free(samples);
+}
+
 /* Time one function the same way on both sides: a warm-up, then reps x calls timed calls of
- * run(ctx, k % records), one clock pair each (overhead subtracted), allocations counted;
- * prints one JSON line of bench_print_stats. */
+ * run(ctx, k % records), one clock pair each (overhead subtracted), allocations counted,
+ * and where BENCH_COLD names the function the cold samples of bench_time_cold; prints one
+ * JSON line. */
 static void bench_time_calls(const char* name, bench_run run, void* ctx, long records,
                              long calls, int reps, long long overhead) {
   long long start, *samples;
@@ -171,7 +246,8 @@ static void bench_time_calls(const char* name, bench_run run, void* ctx, long re
   bench_count_allocs = 0;
   allocs = bench_allocs;
   bench_print_stats(stdout, name, bench_summarise(samples, calls, reps), allocs, bad);
-  printf("\n");
+  if (bench_cold_wanted(name)) bench_time_cold(run, ctx, records, overhead);
+  printf("}\n");
   fflush(stdout);
   __libc_free(samples);
 }

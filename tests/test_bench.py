@@ -1,8 +1,9 @@
 """bench/run.py (make bench) in its quick mode: the harness builds and times every function,
 the Pinocchio C++ pipeline builds against the pin wheel and computes the same quantities as
 the generated code (run.py compares them before reporting), nothing allocates in the timed
-calls, and the report is consistent with itself (ratios, call counts). Timings themselves are
-not asserted here: benchmarks are not tests."""
+calls, and the report is consistent with itself (ratios, call counts, the cold timer's
+JSON: finite, positive figures for the functions it names, on both sides). Timings themselves
+are not asserted here: benchmarks are not tests."""
 
 from __future__ import annotations
 
@@ -37,13 +38,14 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         # A timed call costs more than the clock read it is bracketed by, or it measured nothing.
         assert overhead < c["median_ns"] <= c["p99_ns"], name
     agreement = task["pinocchio"]["max_relative_difference"]
-    assert set(agreement) == {"dynamics", "decoupled_control"}
+    assert set(agreement) == {"dynamics", "decoupled_control", "tick_000"}
     # Generated C vs the Pinocchio C++ pipeline on the same pools (|a - b| / max(1, |b|)):
     # dynamics is the same exact algebra (1e-12; measured 1.4e-14); decoupled_control goes
     # through Cholesky factors of Lambda and N^T Lambda N (1e-8, bench/run.py's bound;
     # measured 3.8e-11).
     assert agreement["dynamics"] < 1e-12
     assert agreement["decoupled_control"] < 1e-8
+    assert agreement["tick_000"] < 1e-8  # the same law after Pinocchio's contact and force loop
     for name in agreement:
         pinocchio = task["functions"][name]["pinocchio"]
         assert pinocchio["allocations"] == 0 and pinocchio["calls"] == per_rep * reps
@@ -63,7 +65,7 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         # straight-line kernels of thousands of operations: > 1000 instructions a call
         assert counts["instructions"] > 1000 and counts["D1_misses"] >= 0, name
         assert counts["I1_misses"] >= 0 and task["functions"][name]["text_bytes"]["kernel"] > 0
-    for name in ("dynamics", "decoupled_control"):
+    for name in ("dynamics", "decoupled_control", "tick_000"):
         entry = task["functions"][name]
         assert entry["pinocchio_counts"]["instructions"] > 1000, name
         assert entry["count_ratio"]["instructions"] == pytest.approx(
@@ -73,8 +75,31 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         task["functions"][f]["counts"]["instructions"] for f in tick["stages"]))
     # one evaluation of the robot model instead of three: fewer instructions than the stages
     assert tick["fused"]["instructions"] < tick["separate"]["instructions"]
+    assert tick["pinocchio_tick_over_fused"] == task["functions"]["tick_000"]["count_ratio"]
+    # Cold timing (1 ms sleeps; sleeps and a sweep): the tick and dynamics, on both sides.
+    cold = report["cold"]
+    assert cold["calls"] == 20 and cold["sweep_bytes"] > 0
+    assert cold["sweep_covers_llc"] == (cold["sweep_bytes"] > cold["llc_bytes"] > 0)
+    for name, entry in task["functions"].items():
+        assert entry["stack_bytes"] > 0, name
+        if name not in ("dynamics", "tick_000"):
+            assert "cold" not in entry["c"], name
+            continue
+        for side in (entry["c"], entry["pinocchio"]):
+            assert side["cold"]["calls"] == 20
+            assert side["cold"]["sweep_bytes"] == cold["sweep_bytes"]
+            for mode in ("sleep", "sweep"):
+                stats = side["cold"][mode]
+                assert np.isfinite(stats["median_ns"]) and 0 < stats["median_ns"] <= stats["p99_ns"]
+                assert stats["period_ns"] >= 1e6  # at most one call per 1 ms sleep
+        assert set(entry["cold_ratio"]) == {f"{m}_{s}" for m in ("sleep", "sweep")
+                                            for s in ("median_ns", "p99_ns")}
+        assert entry["cold_ratio"]["sweep_median_ns"] == pytest.approx(
+            entry["pinocchio"]["cold"]["sweep"]["median_ns"]
+            / entry["c"]["cold"]["sweep"]["median_ns"])
     machine = report["machine"]
     assert machine["cpu"] and machine["simulated_caches"]["I1"] == [32768, 8, 64]
+    assert {c["level"] for c in machine["cpu0_caches"]} >= {1, 2}
     batch = report["python"]["batch"]
     assert batch["task"] == "panda_rod" and batch["count"] == 10_000
     assert np.isfinite(batch["evals_per_s"]) and batch["evals_per_s"] > 0
