@@ -385,6 +385,8 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
                 continue
             ours = port.to_flat(gen[port.name])
             theirs = ref[:, offset:offset + port.size]
+            if port.name == "tau_unsaturated" and not task.gravity_in_torque:
+                theirs = theirs - gravity_torques(task.robot.model, pools[name])
             scale = np.maximum(1.0, np.abs(theirs))
             worst = max(worst, float(np.max(np.abs(ours - theirs) / scale)))
             offset += port.size
@@ -394,6 +396,13 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
                                f"by {worst:.2e}: the pipelines do not compute the same thing")
     return {"timing": timing, "max_relative_difference": agreement, "harness": lines[0],
             "command": [*command, "1", "1", str(out / "pinocchio")]}
+
+
+def gravity_torques(model: pin.Model, pool: list[dict[str, np.ndarray]]) -> np.ndarray:
+    """g(q) of each record: what a ``gravity_in_torque = false`` task (libfranka's convention)
+    leaves out of its torques, and Pinocchio's pipeline (tau from the full h) includes."""
+    data = model.createData()
+    return np.stack([pin.computeGeneralizedGravity(model, data, v["q"]).copy() for v in pool])
 
 
 def count_ratio(a: dict[str, float], b: dict[str, float]) -> dict[str, float | None]:
