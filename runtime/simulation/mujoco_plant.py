@@ -20,12 +20,17 @@ Measured wrench (``MujocoPlant.wrench``), the convention of ``contact.py``'s f_c
 the robot (the pad) applies to the table, the sum over the pad-table contacts of
 mj_contactForce's force (MuJoCo: the force on geom2 from geom1, along the contact frame's
 rows), LOCAL_WORLD_ALIGNED at the operational frame's origin, linear first (N, N m).
+
+Other scenes (``Scene``, e.g. 004's plate on a spring in runtime/scenarios/mujoco_scenes.py):
+a callback adds bodies, joints and geoms to the MjSpec and names the tool's geom and the
+environment's geom whose contacts make the wrench; the scene's joints are MuJoCo's own (after
+the robot's dofs), not in the Pinocchio model.
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,8 +40,14 @@ import pinocchio as pin
 
 from .integrator import State
 
+# A scene other than the table: called with the spec, the operational frame's body and its
+# placement at q0, it adds bodies and geoms and returns the names of the tool's geom and of the
+# environment's geom whose contacts ``MujocoPlant.wrench`` sums.
+Scene = Callable[[mujoco.MjSpec, mujoco.MjsBody, pin.SE3], tuple[str, str]]
 DEFAULT_SOLREF = (0.02, 1.0)  # MuJoCo's default: time constant (s), damping ratio
 STIFF_SOLREF = (0.002, 1.0)  # >= 2 steps of 0.5 ms
+_DOFS = {mujoco.mjtJoint.mjJNT_FREE: 6, mujoco.mjtJoint.mjJNT_BALL: 3,
+         mujoco.mjtJoint.mjJNT_SLIDE: 1, mujoco.mjtJoint.mjJNT_HINGE: 1}
 
 
 @dataclass(frozen=True)
@@ -67,6 +78,13 @@ class Table:
     @property
     def solref(self) -> tuple[float, float]:
         return STIFF_SOLREF if self.stiff else DEFAULT_SOLREF
+
+
+def set_contact(geom: mujoco.MjsGeom, mu: float, solref: tuple[float, float]) -> None:
+    """Coulomb friction ``mu`` (condim 3, condim 1 at mu = 0) and ``solref`` (s, -) on a geom."""
+    geom.friction = [mu, 0.0, 0.0]
+    geom.condim = 3 if mu > 0 else 1
+    geom.solref = list(solref)
 
 
 def _origin(element: ET.Element) -> pin.SE3:
@@ -152,14 +170,18 @@ def _principal_inertias(spec: mujoco.MjSpec) -> None:
 class MujocoPlant:
     """The robot of the Pinocchio ``model`` (its joints, by name) from ``urdf`` in MuJoCo, a
     ``Table`` under its operational ``frame`` (pad normal: the frame's axis ``normal_axis``)
-    laid at the start configuration ``q0``; ``dt`` (s) the control tick, ``substeps`` MuJoCo
-    steps per tick (torque held)."""
+    laid at the start configuration ``q0``, or instead a ``scene`` (``Scene``: other bodies,
+    e.g. a plate on a spring); ``dt`` (s) the control tick, ``substeps`` MuJoCo steps per tick
+    (torque held)."""
 
     def __init__(self, urdf: str | Path, model: pin.Model, frame: str,
                  locked: Mapping[str, Sequence[float] | np.ndarray], table: Table | None,
-                 q0: np.ndarray, normal_axis: int = 2, dt: float = 1e-3, substeps: int = 2):
+                 q0: np.ndarray, normal_axis: int = 2, dt: float = 1e-3, substeps: int = 2,
+                 scene: Scene | None = None):
         if dt <= 0 or substeps < 1:
             raise ValueError(f"dt must be > 0 and substeps >= 1, got {dt}, {substeps}")
+        if table is not None and scene is not None:
+            raise ValueError("give a table or a scene, not both")
         self.model, self.dt, self.substeps, self.table = model, dt, substeps, table
         spec = mujoco.MjSpec.from_string(robot_urdf(urdf, locked))
         spec.option.timestep = dt / substeps
@@ -177,8 +199,12 @@ class MujocoPlant:
         pin.framesForwardKinematics(model, data, q0)
         oMf = data.oMf[model.getFrameId(frame)]
         self.frame = frame
+        names = ("hybridgen_pad", "hybridgen_table")
+        robot_nv = sum(_DOFS[j.type] for j in spec.joints)  # the scene's joints come after
         if table is not None:
             self._add_table(spec, body, table, oMf, normal_axis)
+        elif scene is not None:
+            names = scene(spec, body, oMf)
         self.mj = spec.compile()
         self.data = mujoco.MjData(self.mj)
         self.body_id = self.mj.body(frame).id
@@ -189,11 +215,12 @@ class MujocoPlant:
             mj_joint = self.mj.joint(name)
             self.joints.append((j.idx_q, j.nq, int(mj_joint.qposadr[0]), j.idx_v,
                                 int(mj_joint.dofadr[0])))
-        if self.mj.nv != model.nv:
-            raise ValueError(f"MuJoCo has {self.mj.nv} degrees of freedom, the model {model.nv}:"
-                             " lock the same joints")
-        self.pad = self.mj.geom("hybridgen_pad").id if table is not None else -1
-        self.table_geom = self.mj.geom("hybridgen_table").id if table is not None else -1
+        if robot_nv != model.nv:
+            raise ValueError(f"MuJoCo's robot has {robot_nv} degrees of freedom, the model "
+                             f"{model.nv}: lock the same joints")
+        with_contact = table is not None or scene is not None
+        self.pad = self.mj.geom(names[0]).id if with_contact else -1
+        self.table_geom = self.mj.geom(names[1]).id if with_contact else -1
         self.set_state(State(q0, np.zeros(model.nv)))
 
     @staticmethod
@@ -221,9 +248,7 @@ class MujocoPlant:
         geom.pos = list(top + n_world * half_depth)
         geom.quat = [R_table.w, R_table.x, R_table.y, R_table.z]
         for g in (pad, geom):
-            g.friction = [table.mu, 0.0, 0.0]
-            g.condim = 3 if table.mu > 0 else 1
-            g.solref = list(table.solref)
+            set_contact(g, table.mu, table.solref)
 
     def set_state(self, x: State) -> None:
         """qpos, qvel from the Pinocchio layout (continuous joints: atan2 of (cos, sin))."""
@@ -258,7 +283,7 @@ class MujocoPlant:
 
     def _to_model(self, a: np.ndarray) -> np.ndarray:
         """Reorder MuJoCo dof-indexed columns or entries into the model's v order."""
-        out = np.zeros_like(a)
+        out = np.zeros(a.shape[:-1] + (self.model.nv,))
         for _, _, _, idx_v, dadr in self.joints:
             out[..., idx_v] = a[..., dadr]
         return out
@@ -287,8 +312,9 @@ class MujocoPlant:
                 self.data.xpos[self.body_id].copy())
 
     def wrench(self) -> tuple[np.ndarray, int]:
-        """(f_c, contacts): the wrench the pad applies to the table, LWA at the frame's origin,
-        linear first (6, N and N m), and the number of pad-table contact points."""
+        """(f_c, contacts): the wrench the pad (or the scene's tool geom) applies to the table
+        (or the scene's environment geom), LWA at the frame's origin, linear first (6, N and
+        N m), and the number of contact points between the two."""
         o = self.data.xpos[self.body_id]
         f_c = np.zeros(6)
         local = np.zeros(6)
