@@ -78,3 +78,42 @@ def test_bad_input(panda_push):
         ms.push(module, task, "pid", duration=0.01)
     with pytest.raises(ValueError, match="face-vertex"):
         ms.push(module, load_task(ROOT / "tasks" / "panda_plane.toml"), "osc", duration=0.01)
+
+
+@pytest.fixture(scope="module")
+def ur5_sphere():
+    return load_task(ROOT / "tasks" / "ur5_sphere.toml"), load(ROOT / "generated" / "ur5_sphere")
+
+
+SPHERE_HORIZON = 1.7  # s: 2 N by 0.2 s, alpha moving at 0.3 rad/s from 0.5 s
+
+
+def test_sphere_frictionless_force_held_but_the_position_drifts_off_the_tie(ur5_sphere):
+    """001 Example 2 on a real, frictionless sphere (documented failure): cole_control holds
+    2 N to 0.05 N (20 ms means; measured 0.009 N, the OSC 0.016 N, the impedance 0.12 N), but
+    the surface's tie of the tool's orientation to the contact point is no physical constraint
+    here: the two tie directions are force-controlled at zero with nothing to push against, so
+    the tip slides along the sphere away from phi(u_d) while u (read from the orientation)
+    tracks. The path error grows (measured 0.3 mm at 1.0 s, 5.8 mm at 1.7 s); the OSC stays
+    within 1.5 mm (measured 0.9 mm), the impedance within 3 mm (measured 2.5 mm)."""
+    task, module = ur5_sphere
+    runs = {c: ms.sphere(module, task, c, 0.0, False, SPHERE_HORIZON)
+            for c in ("generated", "osc", "impedance")}
+    f = {c: r.figures for c, r in runs.items()}
+    for c in f:
+        assert f[c]["time"] == pytest.approx(SPHERE_HORIZON) and f[c]["contact_loss"] == 0.0, f
+        assert f[c]["refusals"] == 0, f
+    assert f["generated"]["force_error_mean"] < 0.05, f["generated"]
+    assert f["generated"]["force_error_mean"] <= 2 * f["osc"]["force_error_mean"], f
+    log = runs["generated"].log
+    at = {s: float(log["path_error"][round(s / 1e-3)]) for s in (1.0, SPHERE_HORIZON - 1e-3)}
+    assert at[1.0] < 1e-3 and at[SPHERE_HORIZON - 1e-3] > 3e-3, at
+    assert f["osc"]["path_error_max"] < 1.5e-3 and f["impedance"]["path_error_max"] < 3e-3, f
+
+
+def test_sphere_bad_input(ur5_sphere, panda_push):
+    task, module = ur5_sphere
+    with pytest.raises(ValueError, match="controller"):
+        ms.sphere(module, task, "generated_s1", duration=0.01)
+    with pytest.raises(ValueError, match="surface"):
+        ms.sphere(module, panda_push[0], "osc", duration=0.01)

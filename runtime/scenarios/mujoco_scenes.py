@@ -25,14 +25,24 @@ ramps to ``F_PUSH`` over ``RAMP`` s while the tip slides ``AMP`` sin(``W`` t) al
   n (a set-point along n means nothing on a plate that yields): F = K e + D (v_d - v) +
   n f_d, K = (0 along n, 3000 N/m across, 150 N m/rad).
 
-Figures (``push_figures``) after ``SETTLE`` s: the normal force's 20 ms means against f_d
+Paper 001's Example 2 (``sphere``, tasks/ur5_sphere.toml, as ``surfaces.cole_scenario``
+runs it on ``SurfacePlant``): the UR5's tool0 on a fixed MuJoCo sphere of the task's radius r
+about its centre c (a ``TIP_RADIUS`` sphere tip touching it at tool0's origin at u = 0,
+``SPHERE_Q``); lambda_d = (0, 0, f_d), f_d ramped to ``SPHERE_FORCE`` over ``RAMP`` s, u_d =
+(``SPHERE_RATE`` (t - ``MOVE``), 0, 0) after ``MOVE`` s. ``generated`` is ``cole_control``
+(24) on generated/ur5_sphere (the MuJoCo wrench as f_meas, ``COLE_GAINS``); the baselines
+track the pose phi(u_d) (position on the sphere, roll-pitch-yaw g + u_d) with the force along
+the inward normal at the tool's position.
+
+Figures (``scene_figures``) after ``SETTLE`` s: the normal force's 20 ms means against f_d
 (mean and max |error|, N), the tangential path error (mean and max, m), the orientation error
-(max, rad), the share of ticks without a tip-plate contact point and the plate's largest
-deflection (m).
+(max, rad), the share of ticks without a tip-environment contact point and the plate's
+largest deflection (m).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import mujoco
@@ -41,6 +51,7 @@ import pinocchio as pin
 
 from ...derive.task import Task
 from ..core import GeneratedModule, StatusError
+from ..simulation.integrator import State
 from ..simulation.mujoco_plant import DEFAULT_SOLREF, STIFF_SOLREF, MujocoPlant, Scene, set_contact
 from .common import Log, reference_configuration
 from .mujoco_contact import (
@@ -68,6 +79,9 @@ TIP_RADIUS = 0.005  # m
 F_PUSH, RAMP, SETTLE = 15.0, 0.2, 0.5  # N (push_scenario's u_f target), s, s
 AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
 PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
+SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])  # rad: the UR5 at u = 0 (the task file)
+SPHERE_RATE, MOVE, SPHERE_FORCE = 0.3, 0.5, 2.0  # rad/s (001 Ex. 2's u_d = 0.3 t), s, N
+COLE_GAINS = (100.0, 20.0, 5.0)  # k_p (s^-2), k_v (s^-1), k_f (s^-1): cole_scenario's
 PUSH_SCENES = {"mu=0": (0.0, False), "mu=0.3": (0.3, False), "mu=0.3, stiff contact": (0.3, True)}
 
 
@@ -122,6 +136,80 @@ def plate_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
     return add
 
 
+@dataclass
+class Sample:
+    """The desired motion and force at one tick: pose (p_d, R_d), twist and acceleration
+    (v_d, a_d: 6, world, linear first), normal force f_d (N) along the unit n (world, the
+    direction the tool pushes)."""
+
+    p_d: np.ndarray
+    R_d: np.ndarray
+    v_d: np.ndarray
+    a_d: np.ndarray
+    f_d: float
+    n: np.ndarray
+
+
+Desired = Callable[[float, np.ndarray], Sample]  # (t, the frame's position) -> Sample
+# the generated tick: (t, state, f_meas, sample, pose error e) -> tau; raises StatusError
+Generated = Callable[[float, State, np.ndarray, Sample, np.ndarray], np.ndarray]
+
+
+def _baseline(controller: str, task: Task, data: pin.Data, x: State, s: Sample, e: np.ndarray,
+              f_n: float, zn: float) -> tuple[np.ndarray, float]:
+    """``mujoco_contact``'s OSC (force PI along n, motion across) or impedance (no stiffness
+    along n, n f_d feed-forward) from Pinocchio numerics: (tau, the OSC's force integral)."""
+    robot = task.robot
+    M, h, J, Jdqd = _pinocchio_terms(robot.model, data, robot.frame_id, x.q, x.v)
+    twist = J @ x.v
+    n = s.n
+    if controller == "osc":
+        zn += DT * (s.f_d - f_n)
+        a = s.a_d + K_V * (s.v_d - twist) + K_P * e
+        a[:3] -= n * (n @ a[:3]) + K_V * n * (n @ twist[:3])
+        force = np.concatenate([n * (s.f_d + FORCE_KP * (s.f_d - f_n) + FORCE_KI * zn),
+                                np.zeros(3)])
+        return _osc(M, h, J, Jdqd, a, force, x.v), zn
+    e_imp = e.copy()
+    e_imp[:3] -= n * (n @ e[:3])  # no stiffness along n
+    F = IMPEDANCE_K * e_imp + IMPEDANCE_D * (s.v_d - twist) + np.concatenate(
+        [n * s.f_d, np.zeros(3)])
+    return J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v), zn
+
+
+def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
+         generated: Generated, duration: float, scene: str,
+         probe: Callable[[], dict[str, float]] = dict) -> SceneRun:
+    """``controller`` on ``plant`` for ``duration`` s: ``generated`` for the generated ones,
+    ``_baseline`` otherwise; ``probe`` adds scene quantities to the log. A run stops on a
+    non-finite torque or 10 cm off the desired position."""
+    data = task.robot.model.createData()
+    zn, refusals = 0.0, 0
+    log = Log()
+    for k in range(int(round(duration / DT))):
+        t = k * DT
+        x = plant.state()
+        f_meas, contacts = plant.wrench()
+        R, p = plant.placement()
+        s = desired(t, p)
+        f_n = float(s.n @ f_meas[:3])
+        e = np.concatenate([s.p_d - p, pin.log3(s.R_d @ R.T)])
+        if controller.startswith("generated"):
+            try:
+                tau = generated(t, x, f_meas, s, e)
+            except StatusError as err:
+                tau, refusals = err.kept["tau_safe"], refusals + 1
+        else:
+            tau, zn = _baseline(controller, task, data, x, s, e, f_n, zn)
+        e_t = e[:3] - s.n * (s.n @ e[:3])
+        log.add(t=t, f_n=f_n, f_d=s.f_d, path_error=np.linalg.norm(e_t),
+                orientation_error=np.linalg.norm(e[3:]), contacts=contacts, tau=tau, **probe())
+        if not np.all(np.isfinite(tau)) or np.linalg.norm(e[:3]) > 0.1:
+            break
+        plant.step(tau)
+    return SceneRun(controller, scene, log, scene_figures(log, refusals, duration))
+
+
 def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
          stiff: bool = False, duration: float = 1.5, scene: str = "") -> SceneRun:
     """004's push on MuJoCo (module docstring): ``controller`` one of CONTROLLERS, friction
@@ -139,69 +227,121 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
                         q0, dt=DT, substeps=SUBSTEPS, scene=plate_scene(n, mu, stiff))
     slide_adr = int(plant.mj.joint("hybridgen_plate_slide").qposadr[0])
-    data = robot.model.createData()
     R0, p0 = plant.placement()
     slide = np.cross(n, [0.0, 1.0, 0.0])
     slide /= np.linalg.norm(slide)
     zeros6 = np.zeros(6)
-    integral, zn, refusals = 0.0, 0.0, 0
-    log = Log()
-    for k in range(int(round(duration / DT))):
-        t = k * DT
-        x = plant.state()
-        f_meas, contacts = plant.wrench()
-        alpha = float(n @ f_meas[:3])
-        R, p = plant.placement()
+    integral = 0.0
+
+    def desired(t: float, p: np.ndarray) -> Sample:
         sn, cn = np.sin(W * t), np.cos(W * t)
-        p_d = p0 + slide * AMP * sn
-        v_d = np.concatenate([slide * AMP * W * cn, np.zeros(3)])
-        a_d = np.concatenate([-slide * AMP * W * W * sn, np.zeros(3)])
-        e = np.concatenate([p_d - p, pin.log3(R0 @ R.T)])
-        f_d = F_PUSH * min(t / RAMP, 1.0)
-        if controller in ("generated", "generated_s1"):
-            c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
-            S1, T2 = c["T"], c["N"].reshape(6, -1)
-            a_cmd = a_d + K_V * (v_d - c["theta"]) + K_P * e
-            integral += DT * (f_d - alpha)
-            try:
-                probe = module["unknown_env_control"](
-                    q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=np.zeros(S1.shape[1]),
-                    u_f=np.zeros(1), tau_0=np.zeros(robot.nv))
-                u_m = (probe["T1"].T @ a_cmd if controller == "generated"
-                       else np.linalg.lstsq(S1, a_cmd, rcond=None)[0])
-                tau = module["unknown_env_control"](
-                    q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m,
-                    u_f=np.array([f_d + PUSH_FORCE_GAIN * integral]),
-                    tau_0=-TAU_0 * x.v)["tau"]
-            except StatusError as err:
-                tau, refusals = err.kept["tau_safe"], refusals + 1
-        else:
-            M, h, J, Jdqd = _pinocchio_terms(robot.model, data, robot.frame_id, x.q, x.v)
-            twist = J @ x.v
-            if controller == "osc":
-                zn += DT * (f_d - alpha)
-                a = a_d + K_V * (v_d - twist) + K_P * e
-                a[:3] -= n * (n @ a[:3]) + K_V * n * (n @ twist[:3])
-                force = np.concatenate([n * (f_d + FORCE_KP * (f_d - alpha) + FORCE_KI * zn),
-                                        np.zeros(3)])
-                tau = _osc(M, h, J, Jdqd, a, force, x.v)
-            else:
-                e_imp = e.copy()
-                e_imp[:3] -= n * (n @ e[:3])  # no stiffness along n
-                F = IMPEDANCE_K * e_imp + IMPEDANCE_D * (v_d - twist) + np.concatenate(
-                    [n * f_d, np.zeros(3)])
-                tau = J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v)
-        e_t = e[:3] - n * (n @ e[:3])
-        log.add(t=t, f_n=alpha, f_d=f_d, path_error=np.linalg.norm(e_t),
-                orientation_error=np.linalg.norm(e[3:]), contacts=contacts,
-                plate=float(plant.data.qpos[slide_adr]), tau=tau)
-        if not np.all(np.isfinite(tau)) or np.linalg.norm(e[:3]) > 0.1:
-            break
-        plant.step(tau)
-    return SceneRun(controller, scene, log, push_figures(log, refusals, duration))
+        return Sample(p0 + slide * AMP * sn, R0,
+                      np.concatenate([slide * AMP * W * cn, np.zeros(3)]),
+                      np.concatenate([-slide * AMP * W * W * sn, np.zeros(3)]),
+                      F_PUSH * min(t / RAMP, 1.0), n)
+
+    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
+                  e: np.ndarray) -> np.ndarray:
+        nonlocal integral
+        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+        S1, T2 = c["T"], c["N"].reshape(6, -1)
+        a_cmd = s.a_d + K_V * (s.v_d - c["theta"]) + K_P * e
+        integral += DT * (s.f_d - float(n @ f_meas[:3]))
+        probe = module["unknown_env_control"](
+            q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
+            tau_0=np.zeros(robot.nv))
+        u_m = (probe["T1"].T @ a_cmd if controller == "generated"
+               else np.linalg.lstsq(S1, a_cmd, rcond=None)[0])
+        return module["unknown_env_control"](
+            q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m,
+            u_f=np.array([s.f_d + PUSH_FORCE_GAIN * integral]), tau_0=-TAU_0 * x.v)["tau"]
+
+    return _run(plant, task, controller, desired, generated, duration, scene,
+                lambda: {"plate": float(plant.data.qpos[slide_adr])})
 
 
-def push_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
+def sphere_scene(centre: np.ndarray, radius: float, mu: float, stiff: bool) -> Scene:
+    """001 Example 2's sphere (``radius`` m about ``centre``, world, fixed) under a sphere tip
+    on the operational frame, touching it at the frame's origin at the start (the tip's centre
+    ``TIP_RADIUS`` out along the sphere's outward normal there); friction ``mu``, MuJoCo's
+    default or the stiff (2 ms) solref."""
+    solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
+    c = np.asarray(centre, dtype=float)
+
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody, oMf: pin.SE3) -> tuple[str, str]:
+        out = (oMf.translation - c) / np.linalg.norm(oMf.translation - c)
+        tip = body.add_geom()
+        tip.name = "hybridgen_tip"
+        tip.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        tip.size = [TIP_RADIUS, 0.0, 0.0]
+        tip.pos = list(oMf.rotation.T @ (out * TIP_RADIUS))
+        ball = spec.worldbody.add_geom()
+        ball.name = "hybridgen_sphere"
+        ball.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        ball.size = [radius, 0.0, 0.0]
+        ball.pos = list(c)
+        for g in (tip, ball):
+            set_contact(g, mu, solref)
+        return tip.name, ball.name
+
+    return add
+
+
+def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
+           stiff: bool = False, duration: float = 2.0, scene: str = "") -> SceneRun:
+    """001 Example 2 on MuJoCo (module docstring): ``controller`` ("generated" is
+    ``cole_control``), friction ``mu``, ``duration`` s from rest at SPHERE_Q (u = 0)."""
+    if controller not in ("generated", "osc", "impedance"):
+        raise ValueError(f"controller must be generated, osc or impedance, got {controller!r}")
+    spec = task.surface
+    if spec is None or list(spec.source.get("parameters", [])) != ["alpha", "theta", "psi"]:
+        raise ValueError(f"task '{task.name}': the sphere needs 001 Example 2's [surface] "
+                         "(parameters alpha, theta, psi)")
+    k = {name: float(v) for name, v in dict(spec.source["constants"]).items()}
+    r, c = k["r"], np.array([k["cx"], k["cy"], k["cz"]])
+    g = np.array([k["g1"], k["g2"], k["g3"]])
+    robot = task.robot
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
+                        SPHERE_Q, dt=DT, substeps=SUBSTEPS,
+                        scene=sphere_scene(c, r, mu, stiff))
+    z = np.zeros(3)
+
+    def u_of(t: float) -> tuple[np.ndarray, np.ndarray]:
+        """u_d, u_dot_d (001 Example 2: alpha = SPHERE_RATE (t - MOVE) after MOVE s)."""
+        return (np.array([SPHERE_RATE * max(t - MOVE, 0.0), 0.0, 0.0]),
+                np.array([SPHERE_RATE if t > MOVE else 0.0, 0.0, 0.0]))
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        (alpha, theta, psi), u_dot = u_of(t)
+        radial = np.array([np.cos(theta) * np.sin(alpha), np.cos(theta) * np.cos(alpha),
+                           np.sin(theta)])
+        p_d = c + r * radial
+        rpy = g + np.array([alpha, theta, psi])
+        # alpha only: dp/dalpha = r cos(theta) (cos alpha, -sin alpha, 0), constant omega
+        v_lin = r * np.cos(theta) * np.array([np.cos(alpha), -np.sin(alpha), 0.0]) * u_dot[0]
+        a_lin = -r * np.cos(theta) * np.array([np.sin(alpha), np.cos(alpha), 0.0]) * u_dot[0]**2
+        omega = pin.rpy.computeRpyJacobian(rpy, pin.WORLD) @ u_dot
+        inward = (c - p) / np.linalg.norm(c - p)
+        return Sample(p_d, pin.rpy.rpyToMatrix(rpy), np.concatenate([v_lin, omega]),
+                      np.concatenate([a_lin, np.zeros(3)]), SPHERE_FORCE * min(t / RAMP, 1.0),
+                      inward)
+
+    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
+                  e: np.ndarray) -> np.ndarray:
+        nonlocal z
+        u_d, u_dot_d = u_of(t)
+        out = module["cole_control"](
+            q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=np.zeros(3),
+            lambda_d=np.array([0.0, 0.0, s.f_d]), f_meas=f_meas, z=z,
+            k_p=np.array([COLE_GAINS[0]]), k_v=np.array([COLE_GAINS[1]]),
+            k_f=np.array([COLE_GAINS[2]]), dt=np.array([DT]))
+        z = out["z_next"]
+        return out["tau"]
+
+    return _run(plant, task, controller, desired, generated, duration, scene)
+
+
+def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
     """The figures after SETTLE s (module docstring); ``time`` the seconds simulated (less
     than ``duration`` when a run stopped: non-finite torque or 10 cm off the path)."""
     t, f_n = log["t"], log["f_n"]
@@ -217,7 +357,7 @@ def push_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
         "orientation_error_max": float(log["orientation_error"][late].max())
         if late.any() else nan,
         "contact_loss": float(np.mean(log["contacts"][late] == 0)) if late.any() else nan,
-        "plate_max": float(np.abs(log["plate"]).max()),
+        "plate_max": float(np.abs(log["plate"]).max()) if "plate" in log.rows else nan,
         "time": float(t[-1] + DT) if t.size else 0.0,
         "duration": duration,
         "refusals": float(refusals),
@@ -238,8 +378,9 @@ def markdown(runs: list[SceneRun]) -> str:
             cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
                     f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
                     f"{np.degrees(f['orientation_error_max']):.2f} deg, "
-                    f"loss {100 * f['contact_loss']:.1f} %, "
-                    f"plate {1e3 * f['plate_max']:.1f} mm")
+                    f"loss {100 * f['contact_loss']:.1f} %")
+            if np.isfinite(f["plate_max"]):
+                cell += f", plate {1e3 * f['plate_max']:.1f} mm"
             if f["time"] < f["duration"] - 2 * DT:
                 cell += f", stopped at {f['time']:.2f} s"
             if f["refusals"]:
@@ -250,8 +391,9 @@ def markdown(runs: list[SceneRun]) -> str:
 
 
 def main() -> None:
-    """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES,
-    every controller, 3 s each, printed as markdown."""
+    """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES and
+    001's sphere at mu = 0 and 0.3, every controller, 3 s each, printed as markdown (about a
+    minute)."""
     from pathlib import Path
 
     from ...derive.task import load_task
@@ -265,6 +407,15 @@ def main() -> None:
         for controller in CONTROLLERS:
             run = push(module, task, controller, mu, stiff, 3.0, scene)
             print(scene, controller, run.figures, flush=True)
+            runs.append(run)
+    print(markdown(runs))
+    task = load_task(root / "tasks" / "ur5_sphere.toml")
+    module = load(root / "generated" / "ur5_sphere")
+    runs = []
+    for mu in (0.0, 0.3):
+        for controller in ("generated", "osc", "impedance"):
+            run = sphere(module, task, controller, mu, False, 3.0, f"mu={mu}")
+            print(run.scene, controller, run.figures, flush=True)
             runs.append(run)
     print(markdown(runs))
 
