@@ -90,11 +90,11 @@ SPHERE_HORIZON = 1.7  # s: 2 N by 0.2 s, alpha moving at 0.3 rad/s from 0.5 s
 
 def test_sphere_frictionless_force_held_but_the_position_drifts_off_the_tie(ur5_sphere):
     """001 Example 2 on a real, frictionless sphere (documented failure): cole_control holds
-    2 N to 0.05 N (20 ms means; measured 0.009 N, the OSC 0.016 N, the impedance 0.12 N), but
+    2 N to 0.05 N (20 ms means; measured 0.006 N, the OSC 0.016 N, the impedance 0.12 N), but
     the surface's tie of the tool's orientation to the contact point is no physical constraint
     here: the two tie directions are force-controlled at zero with nothing to push against, so
     the tip slides along the sphere away from phi(u_d) while u (read from the orientation)
-    tracks. The path error grows (measured 0.3 mm at 1.0 s, 5.8 mm at 1.7 s); the OSC stays
+    tracks. The path error grows (measured 0.17 mm at 1.0 s, 6.3 mm at 1.7 s); the OSC stays
     within 1.5 mm (measured 0.9 mm), the impedance within 3 mm (measured 2.5 mm)."""
     task, module = ur5_sphere
     runs = {c: ms.sphere(module, task, c, 0.0, False, SPHERE_HORIZON)
@@ -109,6 +109,28 @@ def test_sphere_frictionless_force_held_but_the_position_drifts_off_the_tie(ur5_
     at = {s: float(log["path_error"][round(s / 1e-3)]) for s in (1.0, SPHERE_HORIZON - 1e-3)}
     assert at[1.0] < 1e-3 and at[SPHERE_HORIZON - 1e-3] > 3e-3, at
     assert f["osc"]["path_error_max"] < 1.5e-3 and f["impedance"]["path_error_max"] < 3e-3, f
+
+
+def test_figure8_frictionless_like_the_osc(panda_push):
+    """001 Example 3 on a real frictionless plane, 2 s (the figure 8 from 0.5 s): a plane
+    contact, no tie of orientation to position, and cole_control does what the paper claims:
+    1 N held to 0.01 N (measured 0.001 N mean, the OSC 0.002 N) and the path within 1.5 times
+    the OSC's mean error (measured 0.30 and 0.26 mm; both 2.9 mm at the figure's start, a
+    velocity step); the impedance baseline misses by 0.1-1 N (measured 0.33 N) and loses the
+    plane in 5-30 % of the ticks (measured 14 %), the others never."""
+    task = load_task(ROOT / "tasks" / "ur5_figure8.toml")
+    module = load(ROOT / "generated" / "ur5_figure8")
+    f = {c: ms.figure8(module, task, c, 0.0, False, 2.0).figures
+         for c in ("generated", "osc", "impedance")}
+    for c in ("generated", "osc"):
+        assert f[c]["force_error_mean"] < 0.01 and f[c]["contact_loss"] == 0.0, (c, f[c])
+        assert f[c]["time"] == pytest.approx(2.0) and f[c]["refusals"] == 0, (c, f[c])
+    assert f["generated"]["path_error_mean"] < 1.5 * f["osc"]["path_error_mean"], f
+    assert f["generated"]["path_error_max"] < 4e-3, f["generated"]
+    assert 0.1 < f["impedance"]["force_error_mean"] < 1.0, f["impedance"]
+    assert 0.05 < f["impedance"]["contact_loss"] < 0.3, f["impedance"]
+    with pytest.raises(ValueError, match="figure 8"):
+        ms.figure8(module, panda_push[0], "osc", duration=0.01)
 
 
 def test_sphere_bad_input(ur5_sphere, panda_push):

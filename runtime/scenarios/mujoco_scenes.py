@@ -34,6 +34,13 @@ about its centre c (a ``TIP_RADIUS`` sphere tip touching it at tool0's origin at
 track the pose phi(u_d) (position on the sphere, roll-pitch-yaw g + u_d) with the force along
 the inward normal at the tool's position.
 
+Paper 001's Example 3 (``figure8``, tasks/ur5_figure8.toml): a fixed MuJoCo box whose face is
+the task's plane y = a x + b z + c through tool0's origin at ``FIGURE8_Q``, the sphere tip on
+it; lambda_d = f_d ramped to ``FIGURE8_FORCE``, after ``MOVE`` s the figure 8 of
+``surfaces.figure8_trajectory`` (``FIGURE8_SIZE``, ``FIGURE8_OMEGA``) about the start's u,
+angles held. ``generated``: ``cole_control`` on generated/ur5_figure8; the baselines track
+phi(u_d) with the force along the plane's normal.
+
 Figures (``scene_figures``) after ``SETTLE`` s: the normal force's 20 ms means against f_d
 (mean and max |error|, N), the tangential path error (mean and max, m), the orientation error
 (max, rad), the share of ticks without a tip-environment contact point and the plate's
@@ -72,6 +79,7 @@ from .mujoco_contact import (
     locked_joints,
     task_urdf,
 )
+from .surfaces import figure8_trajectory
 
 CONTROLLERS = ("generated", "generated_s1", "osc", "impedance")
 PLATE = (1.0, 2000.0, 60.0)  # kg, N/m, N s/m: closed_loop.unknown_env_loop's plate
@@ -81,7 +89,9 @@ AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
 PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
 SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])  # rad: the UR5 at u = 0 (the task file)
 SPHERE_RATE, MOVE, SPHERE_FORCE = 0.3, 0.5, 2.0  # rad/s (001 Ex. 2's u_d = 0.3 t), s, N
-COLE_GAINS = (100.0, 20.0, 5.0)  # k_p (s^-2), k_v (s^-1), k_f (s^-1): cole_scenario's
+COLE_GAINS = (K_P, K_V, 5.0)  # k_p (s^-2), k_v (s^-1) as the baselines; k_f (s^-1) cole_scenario's
+FIGURE8_Q = np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2])  # rad: the UR5 on the plane (task file)
+FIGURE8_SIZE, FIGURE8_OMEGA, FIGURE8_FORCE = 0.1, 1.0, 1.0  # m, rad/s, N (001 Example 3)
 PUSH_SCENES = {"mu=0": (0.0, False), "mu=0.3": (0.3, False), "mu=0.3, stiff contact": (0.3, True)}
 
 
@@ -260,6 +270,93 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                 lambda: {"plate": float(plant.data.qpos[slide_adr])})
 
 
+def _cole(module: GeneratedModule, u_of: Callable[[float], tuple[np.ndarray, ...]],
+          lambda_of: Callable[[float], np.ndarray]) -> Generated:
+    """001's ``cole_control`` (24) as the generated tick: u_d, u_dot_d, u_ddot_d from
+    ``u_of(t)``, lambda_d = ``lambda_of(f_d)``, the MuJoCo wrench as f_meas, ``COLE_GAINS``."""
+    z: list[np.ndarray] = []
+
+    def tick(t: float, x: State, f_meas: np.ndarray, s: Sample, e: np.ndarray) -> np.ndarray:
+        u_d, u_dot_d, u_ddot_d = u_of(t)
+        lambda_d = lambda_of(s.f_d)
+        out = module["cole_control"](
+            q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
+            f_meas=f_meas, z=z[-1] if z else np.zeros(lambda_d.size),
+            k_p=np.array([COLE_GAINS[0]]), k_v=np.array([COLE_GAINS[1]]),
+            k_f=np.array([COLE_GAINS[2]]), dt=np.array([DT]))
+        z[:] = [out["z_next"]]
+        return out["tau"]
+
+    return tick
+
+
+def plane_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
+    """001 Example 3's plane: a fixed box whose face, normal to ``normal`` (world, the direction
+    the tool presses), passes through the operational frame's origin at the start, under a
+    sphere tip touching it there; friction ``mu``, default or stiff solref."""
+    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
+    half = (0.4, 0.4, 0.02)  # m
+
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody, oMf: pin.SE3) -> tuple[str, str]:
+        tip = body.add_geom()
+        tip.name = "hybridgen_tip"
+        tip.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        tip.size = [TIP_RADIUS, 0.0, 0.0]
+        tip.pos = list(oMf.rotation.T @ (-n * TIP_RADIUS))
+        face = spec.worldbody.add_geom()
+        face.name = "hybridgen_plane"
+        face.type = mujoco.mjtGeom.mjGEOM_BOX
+        face.size = list(half)
+        face.pos = list(oMf.translation + n * half[2])
+        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n)
+        face.quat = [R.w, R.x, R.y, R.z]
+        for g in (tip, face):
+            set_contact(g, mu, solref)
+        return tip.name, face.name
+
+    return add
+
+
+def figure8(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
+            stiff: bool = False, duration: float = 3.0, scene: str = "") -> SceneRun:
+    """001 Example 3 on MuJoCo (module docstring): ``controller`` ("generated" is
+    ``cole_control``), friction ``mu``, ``duration`` s from rest at FIGURE8_Q."""
+    if controller not in ("generated", "osc", "impedance"):
+        raise ValueError(f"controller must be generated, osc or impedance, got {controller!r}")
+    spec = task.surface
+    if spec is None or list(spec.source.get("parameters", [])) != ["x", "z", "roll", "pitch",
+                                                                    "yaw"]:
+        raise ValueError(f"task '{task.name}': the figure 8 needs 001 Example 3's [surface] "
+                         "(parameters x, z, roll, pitch, yaw)")
+    k = {name: float(v) for name, v in dict(spec.source["constants"]).items()}
+    a, b, c = k["a"], k["b"], k["c"]
+    n = np.array([-a, 1.0, -b]) / np.linalg.norm([-a, 1.0, -b])
+    robot = task.robot
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
+                        FIGURE8_Q, dt=DT, substeps=SUBSTEPS, scene=plane_scene(n, mu, stiff))
+    R0, p0 = plant.placement()
+    u_ref = np.concatenate([p0[[0, 2]], pin.rpy.matrixToRpy(R0)])
+    path = figure8_trajectory(u_ref, FIGURE8_SIZE, FIGURE8_OMEGA)
+
+    def u_of(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The figure 8 from MOVE s, at rest at u_ref before."""
+        u, u_dot, u_ddot, _ = path(max(t - MOVE, 0.0))
+        return (u, u_dot, u_ddot) if t > MOVE else (u, 0 * u_dot, 0 * u_ddot)
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        u, u_dot, u_ddot = u_of(t)  # angles fixed: no angular velocity
+        lift = np.array([[1.0, 0.0], [a, b], [0.0, 1.0]])  # (x, z) -> the point on the plane
+        return Sample(np.array([u[0], a * u[0] + b * u[1] + c, u[1]]),
+                      pin.rpy.rpyToMatrix(u[2:]),
+                      np.concatenate([lift @ u_dot[:2], np.zeros(3)]),
+                      np.concatenate([lift @ u_ddot[:2], np.zeros(3)]),
+                      FIGURE8_FORCE * min(t / RAMP, 1.0), n)
+
+    return _run(plant, task, controller, desired, _cole(module, u_of, lambda f_d: np.array([f_d])),
+                duration, scene)
+
+
 def sphere_scene(centre: np.ndarray, radius: float, mu: float, stiff: bool) -> Scene:
     """001 Example 2's sphere (``radius`` m about ``centre``, world, fixed) under a sphere tip
     on the operational frame, touching it at the frame's origin at the start (the tip's centre
@@ -304,15 +401,15 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
                         SPHERE_Q, dt=DT, substeps=SUBSTEPS,
                         scene=sphere_scene(c, r, mu, stiff))
-    z = np.zeros(3)
 
-    def u_of(t: float) -> tuple[np.ndarray, np.ndarray]:
-        """u_d, u_dot_d (001 Example 2: alpha = SPHERE_RATE (t - MOVE) after MOVE s)."""
+    def u_of(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """u_d, u_dot_d, u_ddot_d (001 Example 2: alpha = SPHERE_RATE (t - MOVE) after MOVE
+        s)."""
         return (np.array([SPHERE_RATE * max(t - MOVE, 0.0), 0.0, 0.0]),
-                np.array([SPHERE_RATE if t > MOVE else 0.0, 0.0, 0.0]))
+                np.array([SPHERE_RATE if t > MOVE else 0.0, 0.0, 0.0]), np.zeros(3))
 
     def desired(t: float, p: np.ndarray) -> Sample:
-        (alpha, theta, psi), u_dot = u_of(t)
+        (alpha, theta, psi), u_dot, _ = u_of(t)
         radial = np.array([np.cos(theta) * np.sin(alpha), np.cos(theta) * np.cos(alpha),
                            np.sin(theta)])
         p_d = c + r * radial
@@ -326,19 +423,8 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
                       np.concatenate([a_lin, np.zeros(3)]), SPHERE_FORCE * min(t / RAMP, 1.0),
                       inward)
 
-    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
-                  e: np.ndarray) -> np.ndarray:
-        nonlocal z
-        u_d, u_dot_d = u_of(t)
-        out = module["cole_control"](
-            q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=np.zeros(3),
-            lambda_d=np.array([0.0, 0.0, s.f_d]), f_meas=f_meas, z=z,
-            k_p=np.array([COLE_GAINS[0]]), k_v=np.array([COLE_GAINS[1]]),
-            k_f=np.array([COLE_GAINS[2]]), dt=np.array([DT]))
-        z = out["z_next"]
-        return out["tau"]
-
-    return _run(plant, task, controller, desired, generated, duration, scene)
+    return _run(plant, task, controller, desired,
+                _cole(module, u_of, lambda f_d: np.array([0.0, 0.0, f_d])), duration, scene)
 
 
 def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
@@ -392,8 +478,8 @@ def markdown(runs: list[SceneRun]) -> str:
 
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES and
-    001's sphere at mu = 0 and 0.3, every controller, 3 s each, printed as markdown (about a
-    minute)."""
+    001's sphere and figure 8 at mu = 0 and 0.3, every controller, 3 s each, printed as
+    markdown (about two minutes)."""
     from pathlib import Path
 
     from ...derive.task import load_task
@@ -409,15 +495,16 @@ def main() -> None:
             print(scene, controller, run.figures, flush=True)
             runs.append(run)
     print(markdown(runs))
-    task = load_task(root / "tasks" / "ur5_sphere.toml")
-    module = load(root / "generated" / "ur5_sphere")
-    runs = []
-    for mu in (0.0, 0.3):
-        for controller in ("generated", "osc", "impedance"):
-            run = sphere(module, task, controller, mu, False, 3.0, f"mu={mu}")
-            print(run.scene, controller, run.figures, flush=True)
-            runs.append(run)
-    print(markdown(runs))
+    for name, scenario in (("ur5_sphere", sphere), ("ur5_figure8", figure8)):
+        task = load_task(root / "tasks" / f"{name}.toml")
+        module = load(root / "generated" / name)
+        runs = []
+        for mu in (0.0, 0.3):
+            for controller in ("generated", "osc", "impedance"):
+                run = scenario(module, task, controller, mu, False, 3.0, f"{name}, mu={mu}")
+                print(run.scene, controller, run.figures, flush=True)
+                runs.append(run)
+        print(markdown(runs))
 
 
 if __name__ == "__main__":
