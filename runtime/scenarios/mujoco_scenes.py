@@ -49,7 +49,7 @@ largest deflection (m).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -114,7 +114,8 @@ def plate_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
     mass, stiffness, damping = PLATE
     half = (0.2, 0.2, 0.01)  # m
 
-    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody, oMf: pin.SE3) -> tuple[str, str]:
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
+            oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
         tip = body.add_geom()
         tip.name = "hybridgen_tip"
         tip.type = mujoco.mjtGeom.mjGEOM_SPHERE
@@ -141,7 +142,7 @@ def plate_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
         face.quat = [R.w, R.x, R.y, R.z]
         for g in (tip, face):
             set_contact(g, mu, solref)
-        return tip.name, face.name
+        return (tip.name,), (face.name,)
 
     return add
 
@@ -150,7 +151,8 @@ def plate_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
 class Sample:
     """The desired motion and force at one tick: pose (p_d, R_d), twist and acceleration
     (v_d, a_d: 6, world, linear first), normal force f_d (N) along the unit n (world, the
-    direction the tool pushes)."""
+    direction the tool pushes); with several contacts their wrench basis N (6 x r, LWA at the
+    frame) and the desired forces alpha_d (r, N) instead."""
 
     p_d: np.ndarray
     R_d: np.ndarray
@@ -158,6 +160,18 @@ class Sample:
     a_d: np.ndarray
     f_d: float
     n: np.ndarray
+    N: np.ndarray | None = None
+    alpha_d: np.ndarray | None = None
+
+    @property
+    def wrenches(self) -> np.ndarray:
+        """N (6 x r): the given one, or (n, 0)."""
+        return self.N if self.N is not None else np.concatenate([self.n, np.zeros(3)])[:, None]
+
+    @property
+    def alphas(self) -> np.ndarray:
+        """alpha_d (r): the given one, or (f_d,)."""
+        return self.alpha_d if self.alpha_d is not None else np.array([self.f_d])
 
 
 Desired = Callable[[float, np.ndarray], Sample]  # (t, the frame's position) -> Sample
@@ -166,24 +180,22 @@ Generated = Callable[[float, State, np.ndarray, Sample, np.ndarray], np.ndarray]
 
 
 def _baseline(controller: str, task: Task, data: pin.Data, x: State, s: Sample, e: np.ndarray,
-              f_n: float, zn: float) -> tuple[np.ndarray, float]:
-    """``mujoco_contact``'s OSC (force PI along n, motion across) or impedance (no stiffness
-    along n, n f_d feed-forward) from Pinocchio numerics: (tau, the OSC's force integral)."""
+              alpha: np.ndarray, zn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``mujoco_contact``'s OSC (force PI on alpha along N, motion on the complement of
+    range(N)) or impedance (no stiffness on range(N), N alpha_d feed-forward) from Pinocchio
+    numerics: (tau, the OSC's force integrals). One contact: N = (n, 0)."""
     robot = task.robot
     M, h, J, Jdqd = _pinocchio_terms(robot.model, data, robot.frame_id, x.q, x.v)
     twist = J @ x.v
-    n = s.n
+    N, alpha_d = s.wrenches, s.alphas
+    along = N @ np.linalg.solve(N.T @ N, N.T)  # Euclidean projector onto range(N)
     if controller == "osc":
-        zn += DT * (s.f_d - f_n)
+        zn = zn + DT * (alpha_d - alpha)
         a = s.a_d + K_V * (s.v_d - twist) + K_P * e
-        a[:3] -= n * (n @ a[:3]) + K_V * n * (n @ twist[:3])
-        force = np.concatenate([n * (s.f_d + FORCE_KP * (s.f_d - f_n) + FORCE_KI * zn),
-                                np.zeros(3)])
+        a = a - along @ a - K_V * (along @ twist)
+        force = N @ (alpha_d + FORCE_KP * (alpha_d - alpha) + FORCE_KI * zn)
         return _osc(M, h, J, Jdqd, a, force, x.v), zn
-    e_imp = e.copy()
-    e_imp[:3] -= n * (n @ e[:3])  # no stiffness along n
-    F = IMPEDANCE_K * e_imp + IMPEDANCE_D * (s.v_d - twist) + np.concatenate(
-        [n * s.f_d, np.zeros(3)])
+    F = IMPEDANCE_K * (e - along @ e) + IMPEDANCE_D * (s.v_d - twist) + N @ alpha_d
     return J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v), zn
 
 
@@ -194,7 +206,7 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
     ``_baseline`` otherwise; ``probe`` adds scene quantities to the log. A run stops on a
     non-finite torque or 10 cm off the desired position."""
     data = task.robot.model.createData()
-    zn, refusals = 0.0, 0
+    zn, refusals = np.zeros(0), 0
     log = Log()
     for k in range(int(round(duration / DT))):
         t = k * DT
@@ -202,7 +214,9 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
         f_meas, contacts = plant.wrench()
         R, p = plant.placement()
         s = desired(t, p)
-        f_n = float(s.n @ f_meas[:3])
+        N = s.wrenches
+        alpha = np.linalg.lstsq(N, f_meas, rcond=None)[0]  # n . f for one contact
+        zn = zn if zn.size else np.zeros(alpha.size)
         e = np.concatenate([s.p_d - p, pin.log3(s.R_d @ R.T)])
         if controller.startswith("generated"):
             try:
@@ -210,9 +224,10 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
             except StatusError as err:
                 tau, refusals = err.kept["tau_safe"], refusals + 1
         else:
-            tau, zn = _baseline(controller, task, data, x, s, e, f_n, zn)
-        e_t = e[:3] - s.n * (s.n @ e[:3])
-        log.add(t=t, f_n=f_n, f_d=s.f_d, path_error=np.linalg.norm(e_t),
+            tau, zn = _baseline(controller, task, data, x, s, e, alpha, zn)
+        linear = np.linalg.svd(N[:3], full_matrices=False)[0]  # the normals' span
+        e_t = e[:3] - linear @ (linear.T @ e[:3])
+        log.add(t=t, f_n=alpha, f_d=s.alphas, path_error=np.linalg.norm(e_t),
                 orientation_error=np.linalg.norm(e[3:]), contacts=contacts, tau=tau, **probe())
         if not np.all(np.isfinite(tau)) or np.linalg.norm(e[:3]) > 0.1:
             break
@@ -298,7 +313,8 @@ def plane_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
     solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
     half = (0.4, 0.4, 0.02)  # m
 
-    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody, oMf: pin.SE3) -> tuple[str, str]:
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
+            oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
         tip = body.add_geom()
         tip.name = "hybridgen_tip"
         tip.type = mujoco.mjtGeom.mjGEOM_SPHERE
@@ -313,7 +329,7 @@ def plane_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
         face.quat = [R.w, R.x, R.y, R.z]
         for g in (tip, face):
             set_contact(g, mu, solref)
-        return tip.name, face.name
+        return (tip.name,), (face.name,)
 
     return add
 
@@ -365,7 +381,8 @@ def sphere_scene(centre: np.ndarray, radius: float, mu: float, stiff: bool) -> S
     solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
     c = np.asarray(centre, dtype=float)
 
-    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody, oMf: pin.SE3) -> tuple[str, str]:
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
+            oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
         out = (oMf.translation - c) / np.linalg.norm(oMf.translation - c)
         tip = body.add_geom()
         tip.name = "hybridgen_tip"
@@ -379,7 +396,7 @@ def sphere_scene(centre: np.ndarray, radius: float, mu: float, stiff: bool) -> S
         ball.pos = list(c)
         for g in (tip, ball):
             set_contact(g, mu, solref)
-        return tip.name, ball.name
+        return (tip.name,), (ball.name,)
 
     return add
 
@@ -430,11 +447,12 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
 def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
     """The figures after SETTLE s (module docstring); ``time`` the seconds simulated (less
     than ``duration`` when a run stopped: non-finite torque or 10 cm off the path)."""
-    t, f_n = log["t"], log["f_n"]
-    f_mean = np.convolve(f_n, np.ones(WINDOW) / WINDOW, mode="full")[:f_n.size]
+    t, f_n = log["t"], log["f_n"]  # f_n, f_d: ticks x r
+    f_mean = np.stack([np.convolve(f, np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
+                       for f in f_n.T], axis=1)
     late = t >= SETTLE
     nan = float("nan")
-    force_error = np.abs(f_mean - log["f_d"])[late]
+    force_error = np.abs(f_mean - log["f_d"]).max(axis=1)[late]  # the worst contact's
     return {
         "force_error_mean": float(force_error.mean()) if late.any() else nan,
         "force_error_max": float(force_error.max()) if late.any() else nan,

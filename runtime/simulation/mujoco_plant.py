@@ -41,9 +41,10 @@ import pinocchio as pin
 from .integrator import State
 
 # A scene other than the table: called with the spec, the operational frame's body and its
-# placement at q0, it adds bodies and geoms and returns the names of the tool's geom and of the
-# environment's geom whose contacts ``MujocoPlant.wrench`` sums.
-Scene = Callable[[mujoco.MjSpec, mujoco.MjsBody, pin.SE3], tuple[str, str]]
+# placement at q0, it adds bodies and geoms and returns the names of the tool's geoms and of
+# the environment's geoms whose contacts (tool with environment) ``MujocoPlant.wrench`` sums.
+Scene = Callable[[mujoco.MjSpec, mujoco.MjsBody, pin.SE3],
+                 tuple[Sequence[str], Sequence[str]]]
 DEFAULT_SOLREF = (0.02, 1.0)  # MuJoCo's default: time constant (s), damping ratio
 STIFF_SOLREF = (0.002, 1.0)  # >= 2 steps of 0.5 ms
 _DOFS = {mujoco.mjtJoint.mjJNT_FREE: 6, mujoco.mjtJoint.mjJNT_BALL: 3,
@@ -199,7 +200,7 @@ class MujocoPlant:
         pin.framesForwardKinematics(model, data, q0)
         oMf = data.oMf[model.getFrameId(frame)]
         self.frame = frame
-        names = ("hybridgen_pad", "hybridgen_table")
+        names: tuple[Sequence[str], Sequence[str]] = (("hybridgen_pad",), ("hybridgen_table",))
         robot_nv = sum(_DOFS[j.type] for j in spec.joints)  # the scene's joints come after
         if table is not None:
             self._add_table(spec, body, table, oMf, normal_axis)
@@ -219,8 +220,10 @@ class MujocoPlant:
             raise ValueError(f"MuJoCo's robot has {robot_nv} degrees of freedom, the model "
                              f"{model.nv}: lock the same joints")
         with_contact = table is not None or scene is not None
-        self.pad = self.mj.geom(names[0]).id if with_contact else -1
-        self.table_geom = self.mj.geom(names[1]).id if with_contact else -1
+        self.tool_geoms = {self.mj.geom(g).id for g in names[0]} if with_contact else set()
+        self.env_geoms = {self.mj.geom(g).id for g in names[1]} if with_contact else set()
+        self.pad = self.mj.geom(names[0][0]).id if with_contact else -1
+        self.table_geom = self.mj.geom(names[1][0]).id if with_contact else -1
         self.set_state(State(q0, np.zeros(model.nv)))
 
     @staticmethod
@@ -321,12 +324,13 @@ class MujocoPlant:
         count = 0
         for i in range(self.data.ncon):
             c = self.data.contact[i]
-            pair = (int(c.geom1), int(c.geom2))
-            if set(pair) != {self.pad, self.table_geom}:
+            g1, g2 = int(c.geom1), int(c.geom2)
+            if not ((g1 in self.tool_geoms and g2 in self.env_geoms)
+                    or (g2 in self.tool_geoms and g1 in self.env_geoms)):
                 continue
             mujoco.mj_contactForce(self.mj, self.data, i, local)
             on_geom2 = c.frame.reshape(3, 3).T @ local[:3]
-            force = on_geom2 if pair[0] == self.pad else -on_geom2
+            force = on_geom2 if g1 in self.tool_geoms else -on_geom2
             f_c += np.concatenate([force, np.cross(c.pos - o, force)])
             count += 1
         return f_c, count
