@@ -133,6 +133,27 @@ def test_figure8_frictionless_like_the_osc(panda_push):
         ms.figure8(module, panda_push[0], "osc", duration=0.01)
 
 
+def test_rod_frictionless_like_the_osc(panda_push):
+    """000 Fig. 1 on real faces, frictionless, 1.3 s (the motion from 0.5 s): the generated
+    tick holds both contact forces like the OSC (worst contact's 20 ms-mean error measured
+    0.027 N for both over 3 s; here below 0.1 N and within 1.5 times the OSC's) and the path
+    within 1.5 times the OSC's; the impedance baseline misses by more than 0.5 N (measured
+    1.7 N); both contacts kept by all three."""
+    task = load_task(ROOT / "tasks" / "panda_rod.toml")
+    module = load(ROOT / "generated" / "panda_rod")
+    f = {c: ms.rod(module, task, c, 0.0, False, 1.3).figures
+         for c in ("generated", "osc", "impedance")}
+    for c in f:
+        assert f[c]["contact_loss"] == 0.0 and f[c]["time"] == pytest.approx(1.3), (c, f[c])
+    g, osc = f["generated"], f["osc"]
+    assert g["refusals"] == 0 and g["force_error_mean"] < 0.1, g
+    assert g["force_error_mean"] < 1.5 * osc["force_error_mean"], f
+    assert g["path_error_mean"] < 1.5 * osc["path_error_mean"], f
+    assert f["impedance"]["force_error_mean"] > 0.5, f["impedance"]
+    with pytest.raises(ValueError, match="two face-vertex"):
+        ms.rod(module, panda_push[0], "osc", duration=0.01)
+
+
 def test_sphere_bad_input(ur5_sphere, panda_push):
     task, module = ur5_sphere
     with pytest.raises(ValueError, match="controller"):

@@ -25,6 +25,15 @@ ramps to ``F_PUSH`` over ``RAMP`` s while the tip slides ``AMP`` sin(``W`` t) al
   n (a set-point along n means nothing on a plate that yields): F = K e + D (v_d - v) +
   n f_d, K = (0 along n, 3000 N/m across, 150 N m/rad).
 
+Paper 000's Fig. 1 (``rod``, tasks/panda_rod.toml, as ``contact.rod_scenario`` runs it on
+``ContactPlant``): the task's payload (the 0.4 kg rod) welded to the TCP, a ``ROD_END_RADIUS``
+sphere at each of the two vertices, each on a fixed box face normal to the vertex's normal;
+alpha_d = (10 + 3 sin 3t, 8) N ramped in over ``RAMP`` s, after ``MOVE`` s the rod slides
+5 cm sin 2t along n1 x n2 and turns 0.3 sin 2t rad about its axis. ``generated``: contact ->
+force_loop (the MuJoCo wrench at the contacts, so Lambda_0o = 0; k_p = 0.2, k_i = 5 s^-1) ->
+decoupled_control (21) with A = Lambda_0, B = Lambda_0^-1 on generated/panda_rod; the
+baselines with N the two contacts' wrench basis.
+
 Paper 001's Example 2 (``sphere``, tasks/ur5_sphere.toml, as ``surfaces.cole_scenario``
 runs it on ``SurfacePlant``): the UR5's tool0 on a fixed MuJoCo sphere of the task's radius r
 about its centre c (a ``TIP_RADIUS`` sphere tip touching it at tool0's origin at u = 0,
@@ -41,10 +50,11 @@ it; lambda_d = f_d ramped to ``FIGURE8_FORCE``, after ``MOVE`` s the figure 8 of
 angles held. ``generated``: ``cole_control`` on generated/ur5_figure8; the baselines track
 phi(u_d) with the force along the plane's normal.
 
-Figures (``scene_figures``) after ``SETTLE`` s: the normal force's 20 ms means against f_d
-(mean and max |error|, N), the tangential path error (mean and max, m), the orientation error
-(max, rad), the share of ticks without a tip-environment contact point and the plate's
-largest deflection (m).
+Figures (``scene_figures``) after ``SETTLE`` s: the normal force's 20 ms means against
+f_d's (mean and max |error|, N; the worst contact's with several), the path error across the
+normals (mean and max, m), the orientation error (max, rad), the share of ticks with fewer
+tool-environment contact points than contacts (each sphere on a face or sphere makes one)
+and the plate's largest deflection (m).
 """
 
 from __future__ import annotations
@@ -84,6 +94,7 @@ from .surfaces import figure8_trajectory
 CONTROLLERS = ("generated", "generated_s1", "osc", "impedance")
 PLATE = (1.0, 2000.0, 60.0)  # kg, N/m, N s/m: closed_loop.unknown_env_loop's plate
 TIP_RADIUS = 0.005  # m
+ROD_END_RADIUS = 0.01  # m: the rod's radius (tasks/panda_rod.toml)
 F_PUSH, RAMP, SETTLE = 15.0, 0.2, 0.5  # N (push_scenario's u_f target), s, s
 AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
 PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
@@ -444,15 +455,121 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
                 _cole(module, u_of, lambda f_d: np.array([0.0, 0.0, f_d])), duration, scene)
 
 
+def rod_scene(task: Task, mu: float, stiff: bool) -> Scene:
+    """000 Fig. 1's rod and faces: the task's payload (the rod: mass, inertia at the frame)
+    welded to the operational frame's body, a ``ROD_END_RADIUS`` sphere at each of the task's
+    vertices whose extreme point along that vertex's normal is the vertex, and a fixed box
+    face normal to it through the vertex at the start; friction ``mu``, default or stiff
+    solref."""
+    contact, payload = task.contact, task.robot.payload
+    assert contact is not None and contact.positions is not None and contact.normals is not None
+    assert payload is not None
+    solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
+
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
+            oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
+        rod = body.add_body()
+        rod.name = "hybridgen_rod"
+        rod.mass = payload.mass
+        rod.ipos = list(payload.com)
+        rod.fullinertia = [payload.inertia[0][0], payload.inertia[1][1], payload.inertia[2][2],
+                           payload.inertia[0][1], payload.inertia[0][2], payload.inertia[1][2]]
+        rod.explicitinertial = True
+        ends, faces = [], []
+        for i, (position, normal) in enumerate(zip(contact.positions, contact.normals,
+                                                   strict=True)):
+            n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+            end = rod.add_geom()
+            end.name = f"hybridgen_rod_end{i}"
+            end.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            end.size = [ROD_END_RADIUS, 0.0, 0.0]
+            end.pos = list(np.asarray(position) - oMf.rotation.T @ (n * ROD_END_RADIUS))
+            face = spec.worldbody.add_geom()
+            face.name = f"hybridgen_face{i}"
+            face.type = mujoco.mjtGeom.mjGEOM_BOX
+            face.size = [0.1, 0.1, 0.02]
+            face.pos = list(oMf.act(np.asarray(position, dtype=float)) + n * 0.02)
+            R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n)
+            face.quat = [R.w, R.x, R.y, R.z]
+            for g in (end, face):
+                set_contact(g, mu, solref)
+            ends.append(end.name)
+            faces.append(face.name)
+        return ends, faces
+
+    return add
+
+
+def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
+        stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
+    """000 Fig. 1 on MuJoCo (module docstring): ``controller`` ("generated": contact ->
+    force_loop -> decoupled_control, A = Lambda_0, B = Lambda_0^-1, as ``rod_scenario``),
+    friction ``mu``, ``duration`` s from rest at the reference configuration."""
+    if controller not in ("generated", "osc", "impedance"):
+        raise ValueError(f"controller must be generated, osc or impedance, got {controller!r}")
+    contact, robot = task.contact, task.robot
+    if (contact is None or contact.positions is None or contact.normals is None
+            or len(contact.normals) != 2 or robot.payload is None):
+        raise ValueError(f"task '{task.name}': the rod needs two face-vertex contacts "
+                         "([contact] vertices) and [robot.payload]")
+    q0 = reference_configuration(robot.model, robot.frame_id)
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
+                        q0, dt=DT, substeps=SUBSTEPS, scene=rod_scene(task, mu, stiff))
+    R0, p0 = plant.placement()
+    n1, n2 = (np.asarray(v, dtype=float) for v in contact.normals)
+    slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
+    axis = R0 @ (contact.positions[0] - contact.positions[1])
+    axis /= np.linalg.norm(axis)
+    amp, turn, w = 0.05, 0.3, 2.0  # m, rad, rad/s: rod_scenario's
+    zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
+    z = np.zeros(2)
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        tm = max(t - MOVE, 0.0)
+        sn = np.sin(w * tm)
+        cn = np.cos(w * tm) if t > MOVE else 0.0  # at rest until MOVE
+        R = pin.exp3(axis * turn * sn) @ R0
+        Rm, pm = plant.placement()
+        N = np.stack([np.concatenate([n, np.cross(Rm @ np.asarray(r), n)])
+                      for r, n in zip(contact.positions, (n1, n2), strict=True)], axis=1)
+        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * tm), 8.0]) * min(t / RAMP, 1.0)
+        return Sample(p0 + slide * amp * sn, R,
+                      w * cn * np.concatenate([slide * amp, axis * turn]),
+                      -w * w * sn * np.concatenate([slide * amp, axis * turn]),
+                      float(alpha_d[0]), n1, N, alpha_d)
+
+    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
+                  e: np.ndarray) -> np.ndarray:
+        nonlocal z
+        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+        L0 = module["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, N=c["N"], T=c["T"],
+                                        T_dot_beta=c["T_dot_beta"], Phi_e=zeros66,
+                                        b_e=zeros6)["Lambda_0"]
+        u = s.a_d + K_V * (s.v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+        fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
+                                  Lambda_0o=zeros66, alpha_d=s.alphas, z=z,
+                                  k_p=np.full(2, FORCE_KP), k_i=np.full(2, FORCE_KI),
+                                  dt=np.array([DT]))
+        z = fl["z_next"]
+        return module["decoupled_control"](
+            q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=zeros66,
+            b_e=zeros6, A=L0, B=np.linalg.inv(L0), theta_dot_prime_u=u, f_c_u=fl["f_c_u"],
+            tau_0=-TAU_0 * x.v)["tau"]
+
+    return _run(plant, task, controller, desired, generated, duration, scene)
+
+
 def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
     """The figures after SETTLE s (module docstring); ``time`` the seconds simulated (less
     than ``duration`` when a run stopped: non-finite torque or 10 cm off the path)."""
     t, f_n = log["t"], log["f_n"]  # f_n, f_d: ticks x r
-    f_mean = np.stack([np.convolve(f, np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
-                       for f in f_n.T], axis=1)
+    def mean(f: np.ndarray) -> np.ndarray:  # causal 20 ms means, per column
+        return np.stack([np.convolve(c, np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
+                         for c in f.T], axis=1)
+
     late = t >= SETTLE
     nan = float("nan")
-    force_error = np.abs(f_mean - log["f_d"]).max(axis=1)[late]  # the worst contact's
+    force_error = np.abs(mean(f_n) - mean(log["f_d"])).max(axis=1)[late]  # the worst contact
     return {
         "force_error_mean": float(force_error.mean()) if late.any() else nan,
         "force_error_max": float(force_error.max()) if late.any() else nan,
@@ -460,7 +577,8 @@ def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
         "path_error_max": float(log["path_error"][late].max()) if late.any() else nan,
         "orientation_error_max": float(log["orientation_error"][late].max())
         if late.any() else nan,
-        "contact_loss": float(np.mean(log["contacts"][late] == 0)) if late.any() else nan,
+        "contact_loss": float(np.mean(log["contacts"][late] < f_n.shape[1]))
+        if late.any() else nan,
         "plate_max": float(np.abs(log["plate"]).max()) if "plate" in log.rows else nan,
         "time": float(t[-1] + DT) if t.size else 0.0,
         "duration": duration,
@@ -496,8 +614,8 @@ def markdown(runs: list[SceneRun]) -> str:
 
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES and
-    001's sphere and figure 8 at mu = 0 and 0.3, every controller, 3 s each, printed as
-    markdown (about two minutes)."""
+    001's sphere and figure 8 and 000's rod at mu = 0 and 0.3, every controller, 3 s each,
+    printed as markdown (about three minutes)."""
     from pathlib import Path
 
     from ...derive.task import load_task
@@ -513,7 +631,8 @@ def main() -> None:
             print(scene, controller, run.figures, flush=True)
             runs.append(run)
     print(markdown(runs))
-    for name, scenario in (("ur5_sphere", sphere), ("ur5_figure8", figure8)):
+    for name, scenario in (("ur5_sphere", sphere), ("ur5_figure8", figure8),
+                           ("panda_rod", rod)):
         task = load_task(root / "tasks" / f"{name}.toml")
         module = load(root / "generated" / name)
         runs = []
