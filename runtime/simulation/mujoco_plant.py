@@ -22,9 +22,9 @@ mj_contactForce's force (MuJoCo: the force on geom2 from geom1, along the contac
 rows), LOCAL_WORLD_ALIGNED at the operational frame's origin, linear first (N, N m).
 
 Other scenes (``Scene``, e.g. 004's plate on a spring in runtime/scenarios/mujoco_scenes.py):
-a callback adds bodies, joints and geoms to the MjSpec and names the tool's geom and the
-environment's geom whose contacts make the wrench; the scene's joints are MuJoCo's own (after
-the robot's dofs), not in the Pinocchio model.
+a callback adds bodies, joints and geoms to the MjSpec and names the tool's geoms and the
+environment's geoms whose contacts (one with the other) make the wrench; the scene's joints
+are MuJoCo's own (after the robot's dofs), not in the Pinocchio model.
 """
 
 from __future__ import annotations
