@@ -10,4 +10,6 @@ imports ``hybridgen.derive`` (for the Task and the sympy surfaces and environmen
 - ``closed_loop``: ``hybridgen simulate``: any task with a control function, measured against
   the error decay the scheme predicts.
 - ``plots``: the figures.
+- ``mujoco_scenes``: 004's push, 001's sphere and figure 8 and 000's rod on MuJoCo against
+  an OSC and an impedance baseline (docs/mujoco.md).
 """
