@@ -32,6 +32,45 @@ def _runs(panda_push, mu: float) -> dict[str, ms.SceneRun]:
     return runs
 
 
+def test_plate_scene_spring_and_wrench(panda_push):
+    """The Scene callback: the plate's slide joint is MuJoCo's own (nv 8 against the model's
+    7) and M, h, J still map to Pinocchio's (1e-10); under tau = g + J^T (10 N n, 0) - 5 q_dot
+    the tip pushes the sprung plate to 10 N / 2000 N/m = 5 mm (to 2 %) and the wrench reads
+    10 N along n at the TCP (to 2 %, couple below 1e-3 N m)."""
+    import pinocchio as pin
+
+    from hybridgen.runtime.scenarios.common import reference_configuration
+    from hybridgen.runtime.scenarios.mujoco_contact import locked_joints, task_urdf
+    from hybridgen.runtime.simulation.mujoco_plant import MujocoPlant
+
+    task, _ = panda_push
+    robot = task.robot
+    n = np.asarray(task.contact.normals[0], dtype=float)
+    q0 = reference_configuration(robot.model, robot.frame_id)
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None, q0,
+                        scene=ms.plate_scene(n, 0.0, False))
+    assert plant.mj.nv == robot.model.nv + 1
+    data = robot.model.createData()
+    push = np.concatenate([10.0 * n, np.zeros(3)])
+    for _ in range(1500):
+        x = plant.state()
+        J = pin.computeFrameJacobian(robot.model, data, x.q, robot.frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        plant.step(pin.computeGeneralizedGravity(robot.model, data, x.q) + J.T @ push
+                   - 5.0 * x.v)
+    x = plant.state()
+    plant.set_state(x)  # mj_forward: M, h, J at this state (mj_step leaves the step's start)
+    assert np.abs(plant.mass_matrix() - pin.crba(robot.model, data, x.q)).max() < 1e-10
+    assert np.abs(plant.bias() - pin.nonLinearEffects(robot.model, data, x.q, x.v)).max() < 1e-10
+    J = pin.computeFrameJacobian(robot.model, data, x.q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    assert np.abs(plant.jacobian() - J).max() < 1e-10
+    plate = plant.data.qpos[plant.mj.joint("hybridgen_plate_slide").qposadr[0]]
+    assert plate == pytest.approx(10.0 / ms.PLATE[1], rel=0.02)
+    f_c, contacts = plant.wrench()
+    assert contacts == 1 and f_c[:3] @ n == pytest.approx(10.0, rel=0.02), f_c
+    assert np.abs(f_c[3:]).max() < 1e-3, f_c
+
+
 def test_frictionless_push_holds_the_force_on_the_sprung_plate(panda_push):
     """mu = 0: with u_m the S1 coordinates of the motion command the generated controller (13)
     holds 15 N on the plate it does not model to 0.1 N (20 ms means; measured 0.032 N, the OSC
