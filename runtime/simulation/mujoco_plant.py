@@ -315,9 +315,9 @@ class MujocoPlant:
                 self.data.xpos[self.body_id].copy())
 
     def wrench(self) -> tuple[np.ndarray, int]:
-        """(f_c, contacts): the wrench the pad (or the scene's tool geom) applies to the table
-        (or the scene's environment geom), LWA at the frame's origin, linear first (6, N and
-        N m), and the number of contact points between the two."""
+        """(f_c, contacts): the wrench the pad (or the scene's tool geoms) applies to the table
+        (or the scene's environment geoms), LWA at the frame's origin, linear first (6, N and
+        N m), and the number of contact points between the two sides."""
         o = self.data.xpos[self.body_id]
         f_c = np.zeros(6)
         local = np.zeros(6)
