@@ -1,0 +1,201 @@
+"""Issue 14 item 3 on MuJoCo (runtime/scenarios/mujoco_scenes.py), short horizons: paper 004's
+push, 1.2 s (figures over the last 0.7 s), the generated controller against the Khatib OSC and
+Cartesian impedance baselines in the same scene. The full runs (3 s, the stiff contact too) are
+``mujoco_scenes.main`` (docs/mujoco.md)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
+from hybridgen.runtime.scenarios import mujoco_scenes as ms
+
+ROOT = Path(__file__).resolve().parents[1]
+HORIZON = 1.2  # s
+
+
+@pytest.fixture(scope="module")
+def panda_push():
+    return load_task(ROOT / "tasks" / "panda_push.toml"), load(ROOT / "generated" / "panda_push")
+
+
+def _runs(panda_push, mu: float) -> dict[str, ms.SceneRun]:
+    task, module = panda_push
+    runs = {c: ms.push(module, task, c, mu, False, HORIZON) for c in ms.CONTROLLERS}
+    for run in runs.values():
+        f = run.figures
+        assert f["time"] == pytest.approx(HORIZON) and f["refusals"] == 0, (run.controller, f)
+    return runs
+
+
+def test_plate_scene_spring_and_wrench(panda_push):
+    """The Scene callback: the plate's slide joint is MuJoCo's own (nv 8 against the model's
+    7) and M, h, J still map to Pinocchio's (1e-10); under tau = g + J^T (10 N n, 0) - 5 q_dot
+    the tip pushes the sprung plate to 10 N / 2000 N/m = 5 mm (to 2 %) and the wrench reads
+    10 N along n at the TCP (to 2 %, couple below 1e-3 N m)."""
+    import pinocchio as pin
+
+    from hybridgen.runtime.scenarios.common import reference_configuration
+    from hybridgen.runtime.scenarios.mujoco_contact import locked_joints, task_urdf
+    from hybridgen.runtime.simulation.mujoco_plant import MujocoPlant
+
+    task, _ = panda_push
+    robot = task.robot
+    n = np.asarray(task.contact.normals[0], dtype=float)
+    q0 = reference_configuration(robot.model, robot.frame_id)
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None, q0,
+                        scene=ms.plate_scene(n, 0.0, False))
+    assert plant.mj.nv == robot.model.nv + 1
+    data = robot.model.createData()
+    push = np.concatenate([10.0 * n, np.zeros(3)])
+    for _ in range(1500):
+        x = plant.state()
+        J = pin.computeFrameJacobian(robot.model, data, x.q, robot.frame_id,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        plant.step(pin.computeGeneralizedGravity(robot.model, data, x.q) + J.T @ push
+                   - 5.0 * x.v)
+    x = plant.state()
+    plant.set_state(x)  # mj_forward: M, h, J at this state (mj_step leaves the step's start)
+    assert np.abs(plant.mass_matrix() - pin.crba(robot.model, data, x.q)).max() < 1e-10
+    assert np.abs(plant.bias() - pin.nonLinearEffects(robot.model, data, x.q, x.v)).max() < 1e-10
+    J = pin.computeFrameJacobian(robot.model, data, x.q, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    assert np.abs(plant.jacobian() - J).max() < 1e-10
+    plate = plant.data.qpos[plant.mj.joint("hybridgen_plate_slide").qposadr[0]]
+    assert plate == pytest.approx(10.0 / ms.PLATE[1], rel=0.02)
+    f_c, contacts = plant.wrench()
+    assert contacts == 1 and f_c[:3] @ n == pytest.approx(10.0, rel=0.02), f_c
+    assert np.abs(f_c[3:]).max() < 1e-3, f_c
+
+
+def test_frictionless_push_holds_the_force_on_the_sprung_plate(panda_push):
+    """mu = 0: with u_m the S1 coordinates of the motion command the generated controller (13)
+    holds 15 N on the plate it does not model to 0.1 N (20 ms means; measured 0.032 N, the OSC
+    0.22 N, the impedance 0.32 N), no worse than the better baseline, and the slide to 0.5 mm
+    (measured 0.02 mm); the plate rests at 15 N / 2000 N/m = 7.5 mm under every controller;
+    contact never lost. As push_scenario runs it (u_m = T1^T a_cmd) the plate's deflection
+    leaks into the motion channel: a 7.5 mm path error and 2.6 degrees of tilt (measured),
+    the force still held."""
+    runs = _runs(panda_push, 0.0)
+    f = {c: r.figures for c, r in runs.items()}
+    better = min(f["osc"]["force_error_mean"], f["impedance"]["force_error_mean"])
+    assert f["generated_s1"]["force_error_mean"] < min(0.1, better), f
+    assert f["generated_s1"]["path_error_max"] < 5e-4, f["generated_s1"]
+    assert f["generated_s1"]["path_error_mean"] <= min(f["osc"]["path_error_mean"],
+                                                       f["impedance"]["path_error_mean"]), f
+    for c, run in runs.items():
+        assert f[c]["contact_loss"] == 0.0, (c, f[c])
+        assert run.log["plate"][-1] == pytest.approx(ms.F_PUSH / ms.PLATE[1], abs=5e-4), c
+    leak = f["generated"]
+    assert leak["force_error_mean"] < 0.1, leak
+    assert 6e-3 < leak["path_error_mean"] < 9e-3, leak
+    assert 2.0 < np.degrees(leak["orientation_error_max"]) < 3.5, leak
+
+
+def test_push_with_friction_recorded(panda_push):
+    """mu = 0.3 (documented failure): MuJoCo's soft contact drops the sliding sphere tip in
+    5-20 % of the ticks under every controller (measured 9-11 %), and the generated controller
+    misses 15 N by 2-5 N (measured 3.1-3.2 N) where the impedance baseline misses by 0.6 N and
+    the OSC by 2.0 N: worse than the better baseline. Its path error (S1 coordinates) stays
+    within 10 mm (measured 3.9 mean, 7.5 mm max; the impedance's 2.1 / 3.7 mm)."""
+    f = {c: r.figures for c, r in _runs(panda_push, 0.3).items()}
+    for c in ms.CONTROLLERS:
+        assert 0.05 < f[c]["contact_loss"] < 0.2, (c, f[c])
+    for c in ("generated", "generated_s1"):
+        assert 2.0 < f[c]["force_error_mean"] < 5.0, (c, f[c])
+        assert f[c]["force_error_mean"] > 2 * f["impedance"]["force_error_mean"], f
+    assert f["impedance"]["force_error_mean"] < 1.0, f["impedance"]
+    assert f["generated_s1"]["path_error_max"] < 1e-2, f["generated_s1"]
+
+
+def test_bad_input(panda_push):
+    task, module = panda_push
+    with pytest.raises(ValueError, match="controller"):
+        ms.push(module, task, "pid", duration=0.01)
+    with pytest.raises(ValueError, match="face-vertex"):
+        ms.push(module, load_task(ROOT / "tasks" / "panda_plane.toml"), "osc", duration=0.01)
+
+
+@pytest.fixture(scope="module")
+def ur5_sphere():
+    return load_task(ROOT / "tasks" / "ur5_sphere.toml"), load(ROOT / "generated" / "ur5_sphere")
+
+
+SPHERE_HORIZON = 1.7  # s: 2 N by 0.2 s, alpha moving at 0.3 rad/s from 0.5 s
+
+
+def test_sphere_frictionless_force_held_but_the_position_drifts_off_the_tie(ur5_sphere):
+    """001 Example 2 on a real, frictionless sphere (documented failure): cole_control holds
+    2 N to 0.05 N (20 ms means; measured 0.006 N, the OSC 0.016 N, the impedance 0.12 N), but
+    the surface's tie of the tool's orientation to the contact point is no physical constraint
+    here: the two tie directions are force-controlled at zero with nothing to push against, so
+    the tip slides along the sphere away from phi(u_d) while u (read from the orientation)
+    tracks. The path error grows (measured 0.17 mm at 1.0 s, 6.3 mm at 1.7 s); the OSC stays
+    within 1.5 mm (measured 0.9 mm), the impedance within 3 mm (measured 2.5 mm)."""
+    task, module = ur5_sphere
+    runs = {c: ms.sphere(module, task, c, 0.0, False, SPHERE_HORIZON)
+            for c in ("generated", "osc", "impedance")}
+    f = {c: r.figures for c, r in runs.items()}
+    for c in f:
+        assert f[c]["time"] == pytest.approx(SPHERE_HORIZON) and f[c]["contact_loss"] == 0.0, f
+        assert f[c]["refusals"] == 0, f
+    assert f["generated"]["force_error_mean"] < 0.05, f["generated"]
+    assert f["generated"]["force_error_mean"] <= 2 * f["osc"]["force_error_mean"], f
+    log = runs["generated"].log
+    at = {s: float(log["path_error"][round(s / 1e-3)]) for s in (1.0, SPHERE_HORIZON - 1e-3)}
+    assert at[1.0] < 1e-3 and at[SPHERE_HORIZON - 1e-3] > 3e-3, at
+    assert f["osc"]["path_error_max"] < 1.5e-3 and f["impedance"]["path_error_max"] < 3e-3, f
+
+
+def test_figure8_frictionless_like_the_osc(panda_push):
+    """001 Example 3 on a real frictionless plane, 2 s (the figure 8 from 0.5 s): a plane
+    contact, no tie of orientation to position, and cole_control does what the paper claims:
+    1 N held to 0.01 N (measured 0.001 N mean, the OSC 0.002 N) and the path within 1.5 times
+    the OSC's mean error (measured 0.30 and 0.26 mm; both 2.9 mm at the figure's start, a
+    velocity step); the impedance baseline misses by 0.1-1 N (measured 0.33 N) and loses the
+    plane in 5-30 % of the ticks (measured 14 %), the others never."""
+    task = load_task(ROOT / "tasks" / "ur5_figure8.toml")
+    module = load(ROOT / "generated" / "ur5_figure8")
+    f = {c: ms.figure8(module, task, c, 0.0, False, 2.0).figures
+         for c in ("generated", "osc", "impedance")}
+    for c in ("generated", "osc"):
+        assert f[c]["force_error_mean"] < 0.01 and f[c]["contact_loss"] == 0.0, (c, f[c])
+        assert f[c]["time"] == pytest.approx(2.0) and f[c]["refusals"] == 0, (c, f[c])
+    assert f["generated"]["path_error_mean"] < 1.5 * f["osc"]["path_error_mean"], f
+    assert f["generated"]["path_error_max"] < 4e-3, f["generated"]
+    assert 0.1 < f["impedance"]["force_error_mean"] < 1.0, f["impedance"]
+    assert 0.05 < f["impedance"]["contact_loss"] < 0.3, f["impedance"]
+    with pytest.raises(ValueError, match="figure 8"):
+        ms.figure8(module, panda_push[0], "osc", duration=0.01)
+
+
+def test_rod_frictionless_like_the_osc(panda_push):
+    """000 Fig. 1 on real faces, frictionless, 1.3 s (the motion from 0.5 s): the generated
+    tick holds both contact forces like the OSC (worst contact's 20 ms-mean error measured
+    0.027 N for both over 3 s; here below 0.1 N and within 1.5 times the OSC's) and the path
+    within 1.5 times the OSC's; the impedance baseline misses by more than 0.5 N (measured
+    1.7 N); both contacts kept by all three."""
+    task = load_task(ROOT / "tasks" / "panda_rod.toml")
+    module = load(ROOT / "generated" / "panda_rod")
+    f = {c: ms.rod(module, task, c, 0.0, False, 1.3).figures
+         for c in ("generated", "osc", "impedance")}
+    for c in f:
+        assert f[c]["contact_loss"] == 0.0 and f[c]["time"] == pytest.approx(1.3), (c, f[c])
+    g, osc = f["generated"], f["osc"]
+    assert g["refusals"] == 0 and g["force_error_mean"] < 0.1, g
+    assert g["force_error_mean"] < 1.5 * osc["force_error_mean"], f
+    assert g["path_error_mean"] < 1.5 * osc["path_error_mean"], f
+    assert f["impedance"]["force_error_mean"] > 0.5, f["impedance"]
+    with pytest.raises(ValueError, match="two face-vertex"):
+        ms.rod(module, panda_push[0], "osc", duration=0.01)
+
+
+def test_sphere_bad_input(ur5_sphere, panda_push):
+    task, module = ur5_sphere
+    with pytest.raises(ValueError, match="controller"):
+        ms.sphere(module, task, "generated_s1", duration=0.01)
+    with pytest.raises(ValueError, match="surface"):
+        ms.sphere(module, panda_push[0], "osc", duration=0.01)
