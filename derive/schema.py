@@ -2,9 +2,9 @@
 
 Each parser holds its table's keys as ``{key: Key(type, unit, default, doc)}`` (derive/task.py
 for the top level, [robot], [robot.payload], [safety] and [codegen]; contact.py, surfaces.py,
-grasp.py, environment.py and wrist.py for theirs), checks the keys of a task file against it
-(an unknown key is a ``TaskError``) and documents it here, so the reference cannot drift from
-the parser.
+grasp.py, environment.py, wrist.py and structure.py for theirs), checks the keys of a task
+file against it (an unknown key is a ``TaskError``) and documents it here, so the reference
+cannot drift from the parser.
 
 ``text()`` is ``hybridgen schema``; ``markdown()`` is ``hybridgen schema --markdown``, the
 whole of docs/tasks.md (tables and the "your own robot" guide of
@@ -33,14 +33,14 @@ class Key:
 
 def tables() -> list[tuple[str, Mapping[str, Key]]]:
     """(table name, keys) in the order of a task file; "" is the top level."""
-    from . import contact, environment, grasp, surfaces, task, wrist
+    from . import contact, environment, grasp, structure, surfaces, task, wrist
 
     return [("", task.TOP_KEYS), ("robot", task.ROBOT_KEYS),
             ("robot.payload", task.PAYLOAD_KEYS), ("robot.wrist", wrist.KEYS),
             ("contact", contact.KEYS),
             ("surface", surfaces.KEYS), ("grasp", grasp.KEYS),
             ("environment", environment.KEYS), ("safety", task.SAFETY_KEYS),
-            ("codegen", task.CODEGEN_KEYS)]
+            ("codegen", task.CODEGEN_KEYS), ("codegen.structure", structure.KEYS)]
 
 
 def _heading(table: str) -> str:

@@ -1,11 +1,11 @@
 """Task files (``tasks/<name>.toml``): which robot, which operational frame, what to generate.
 
 Every key is checked against the tables below (``TOP_KEYS``, ``ROBOT_KEYS``, ``PAYLOAD_KEYS``,
-``SAFETY_KEYS``, ``CODEGEN_KEYS``; the [robot.wrist], [contact], [surface], [grasp] and
-[environment] tables are their modules' ``KEYS``): an unknown key is an error, so that a
-typo cannot pass silently. Each entry is a ``schema.Key`` (type, unit, default, meaning), from
-which ``hybridgen schema`` and docs/tasks.md, the reference of every key, are generated. The
-smallest task::
+``SAFETY_KEYS``, ``CODEGEN_KEYS``; the [robot.wrist], [contact], [surface], [grasp],
+[environment] and [codegen.structure] tables are their modules' ``KEYS``): an unknown key is
+an error, so that a typo cannot pass silently. Each entry is a ``schema.Key`` (type, unit,
+default, meaning), from which ``hybridgen schema`` and docs/tasks.md, the reference of every
+key, are generated. The smallest task::
 
     name = "panda"                     # C prefix of every symbol: [a-z][a-z0-9_]*
     [robot]
@@ -38,6 +38,7 @@ from .errors import TaskError
 from .grasp import GraspError, GraspSpec, parse_grasp
 from .models import ModelError, Payload, Robot, example_robot_urdf, load_urdf
 from .schema import REQUIRED, Key
+from .structure import Structure, StructureError, parse_structure
 from .surfaces import SurfaceError, SurfaceSpec, parse_surface
 from .wrist import Wrist, WristError, parse_wrist
 
@@ -90,6 +91,8 @@ PAYLOAD_KEYS = {
 CODEGEN_KEYS = {
     "functions": Key("list of function names", "", '["dynamics"]',
                      "what to generate: `hybridgen codegen --list-functions` names them"),
+    "structure": Key("table", "", "none", "constant or special inputs of tick_000, folded into "
+                     "tick_000_special: [codegen.structure]"),
 }
 SAFETY_KEYS = {
     "residual_tolerance": Key("number > 0", "m, rad", f"{RESIDUAL_TOLERANCE:g}",
@@ -121,6 +124,7 @@ class Task:
     gravity_in_torque: bool = True  # False: every torque omits g(q), the robot adds it (libfranka)
     residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
     wrist: Wrist | None = None  # the end effector on a compliant wrist (004 Fig. 3b)
+    structure: Structure | None = None  # [codegen.structure]: tick_000_special's constants
 
     @property
     def functions_field(self) -> str:
@@ -346,6 +350,14 @@ def load_task(path: str | Path) -> Task:
         else ["dynamics"]
     )
     function_names = _function_names(functions, f"{path}: field 'codegen.functions'")
+    structure = None
+    if "structure" in codegen:
+        try:
+            structure = parse_structure(codegen["structure"],
+                                        None if contact is None else contact.rank,
+                                        robot.payload is not None)
+        except StructureError as exc:
+            raise TaskError(f"{path}: {exc}") from exc
     return Task(
         name=name,
         description=description,
@@ -360,6 +372,7 @@ def load_task(path: str | Path) -> Task:
         environment=environment,
         path=str(path),
         wrist=wrist,
+        structure=structure,
         **saturation,
         **safety,
     )

@@ -266,6 +266,7 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "wrist_control": _all(_complement("S1", "T2"), _rotation("R_e")),
     "force_loop": _stable_force_gains,
     "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
+    "tick_000_special": _stable_force_gains,  # tick_000 with the task's constants folded in
     "tick_000_real": _stable_real_gains,  # and its real-contact tick the damping's region
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law

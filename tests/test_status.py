@@ -410,6 +410,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "grasp": lambda values: {**values, "q": np.array(GRASP_PITCHED_Q)},
     "surface_dynamics": _zero_configuration,
     "tick_000": _zero_configuration,  # the fused ticks: the Panda (and the UR5) at q = 0
+    "tick_000_special": _zero_configuration,
     "tick_000_real": _zero_configuration,
     "tick_001": _zero_configuration,
     "hand_control": _zero_configuration,

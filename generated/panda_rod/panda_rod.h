@@ -7,7 +7,7 @@
 #define PANDA_ROD_H
 
 /*
- * panda_rod: typed C99 interface of the generated functions (dynamics, contact, contact_dynamics, decoupled_control, force_loop, projections, projections_general, complement, tick_000).
+ * panda_rod: typed C99 interface of the generated functions (dynamics, contact, contact_dynamics, decoupled_control, force_loop, projections, projections_general, complement, tick_000, tick_000_special).
  *
  * Use: fill a <fn>_in struct, call <fn>_eval(&in, &out, &work), check the returned status.
  * Every array is dense and column-major (entry (i, j) of an r x c matrix at [i + r * j]).
@@ -37,6 +37,7 @@
  *   panda_rod_projections_general_eval       <= 832 bytes
  *   panda_rod_complement_eval                <= 272 bytes
  *   panda_rod_tick_000_eval                  <= 3168 bytes
+ *   panda_rod_tick_000_special_eval          <= 2688 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -139,6 +140,7 @@ extern "C" {
 #define PANDA_ROD_PROJECTIONS_GENERAL_AVAILABLE 1  /* panda_rod_projections_general_eval */
 #define PANDA_ROD_COMPLEMENT_AVAILABLE 1  /* panda_rod_complement_eval */
 #define PANDA_ROD_TICK_000_AVAILABLE 1  /* panda_rod_tick_000_eval */
+#define PANDA_ROD_TICK_000_SPECIAL_AVAILABLE 1  /* panda_rod_tick_000_special_eval */
 
 /* ---- Sizes ---- */
 #define PANDA_ROD_NQ 7  /* configuration entries (Pinocchio layout) */
@@ -1064,6 +1066,153 @@ int panda_rod_tick_000_eval(const panda_rod_tick_000_in* in, panda_rod_tick_000_
 int panda_rod_tick_000_eval_batch(long n, const panda_rod_tick_000_in* in, panda_rod_tick_000_out* out, panda_rod_tick_000_workspace* work, int* status);
 /* sizeof of panda_rod_tick_000_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_tick_000_sizeof(int which);
+
+/* ==== panda_rod_tick_000_special(q, q_dot, f_meas, alpha_d, z, k_p, k_i, dt, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2688 bytes.
+ *
+ * Inputs:
+ *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
+ *   q_dot[7] joint velocity (nv)
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
+ *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f'_meas; Fig. 5, 000
+ *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)
+ *       unit N; frame: coordinates on the columns of N; symbol alpha_d; Fig. 5, 000
+ *       checked: nonnegative
+ *   z[2] force-error integrator state
+ *       unit N s; frame: coordinates on the columns of N; symbol z; z^+ = z + Deltat e, Fig. 5, 000
+ *   k_p[2] proportional force gains (r), -1 < k_p < 1 - k_i dt / 2
+ *       unit 1; frame: coordinates on the columns of N; symbol k_p; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
+ *   k_i[2] integral force gains (r), >= 0
+ *       unit 1/s; frame: coordinates on the columns of N; symbol k_i; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
+ *       checked: nonnegative
+ *   dt[1] sample time
+ *       unit s; symbol Deltat; z^+ = z + Deltat e, Fig. 5, 000
+ *       checked: range
+ *   theta_dot_prime_u[6] unfiltered motion command
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_u; (24), 000
+ *   tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms)
+ *       unit N m|N; symbol tau_0; tau = J^T f + (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda_0, (21), 000
+ * Outputs:
+ *   tau[7] joint torque command
+ *       unit N m|N; symbol tau; tau = J^T f + (1 - J^T J_bar^T) tau_0, (21), 000
+ *       checked: saturate
+ *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
+ *   tau_unsaturated[7] the torque command before the effort (and rate) limits
+ *       unit N m|N; symbol tau; the law's torque before saturation
+ *   tau_safe[7] safe torque: gravity compensation and joint damping; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
+ *       checked: safe
+ *   f[6] operational force command (tau = J^T f + null space)
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f; (13), 000
+ *   theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
+ *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
+ *   z_next[2] integrator state after this tick
+ *       unit N s; frame: coordinates on the columns of N; symbol z^+; z^+ = z + Deltat e, Fig. 5, 000
+ *   power[1] power of the measured wrench
+ *       unit W; symbol theta^T f'_meas; Fig. 6, 000
+ *   power_projected[1] power of the projected wrench: zero while the contacts hold
+ *       unit W; symbol theta^T Omega_f f'_meas; Figs. 6-7, 000
+ *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
+ *   theta[6] relative velocity J q_dot - v_e = T beta
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
+ *   alpha_meas[2] measured contact force magnitudes
+ *       unit N; frame: coordinates on the columns of N; symbol alpha_meas; Fig. 5, 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
+ *   stability[1] the gains inside the sampled loop's stability region (> 0); else STATUS_INVALID_INPUT
+ *       unit 1; min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), derive/proofs/force_loop_000.py
+ *       checked: condition
+ */
+#define PANDA_ROD_TICK_000_SPECIAL_IN_Q_LEN 7
+#define PANDA_ROD_TICK_000_SPECIAL_IN_Q_DOT_LEN 7
+#define PANDA_ROD_TICK_000_SPECIAL_IN_F_MEAS_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_IN_ALPHA_D_LEN 2
+#define PANDA_ROD_TICK_000_SPECIAL_IN_Z_LEN 2
+#define PANDA_ROD_TICK_000_SPECIAL_IN_K_P_LEN 2
+#define PANDA_ROD_TICK_000_SPECIAL_IN_K_I_LEN 2
+#define PANDA_ROD_TICK_000_SPECIAL_IN_DT_LEN 1
+#define PANDA_ROD_TICK_000_SPECIAL_IN_THETA_DOT_PRIME_U_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_IN_TAU_0_LEN 7
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_TAU_LEN 7
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_TAU_UNSATURATED_LEN 7
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_TAU_SAFE_LEN 7
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_F_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_THETA_DOT_PRIME_CMD_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_F_C_CMD_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_Z_NEXT_LEN 2
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_POWER_LEN 1
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_POWER_PROJECTED_LEN 1
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_N_LEN 12
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_N_ROWS 6
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_N_COLS 2
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_THETA_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_T_DOT_BETA_LEN 6
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_ALPHA_MEAS_LEN 2
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_ORTHOGONALITY_LEN 1
+#define PANDA_ROD_TICK_000_SPECIAL_OUT_STABILITY_LEN 1
+typedef struct {
+  casadi_real q[PANDA_ROD_TICK_000_SPECIAL_IN_Q_LEN];
+  casadi_real q_dot[PANDA_ROD_TICK_000_SPECIAL_IN_Q_DOT_LEN];
+  casadi_real f_meas[PANDA_ROD_TICK_000_SPECIAL_IN_F_MEAS_LEN];
+  casadi_real alpha_d[PANDA_ROD_TICK_000_SPECIAL_IN_ALPHA_D_LEN];
+  casadi_real z[PANDA_ROD_TICK_000_SPECIAL_IN_Z_LEN];
+  casadi_real k_p[PANDA_ROD_TICK_000_SPECIAL_IN_K_P_LEN];
+  casadi_real k_i[PANDA_ROD_TICK_000_SPECIAL_IN_K_I_LEN];
+  casadi_real dt[PANDA_ROD_TICK_000_SPECIAL_IN_DT_LEN];
+  casadi_real theta_dot_prime_u[PANDA_ROD_TICK_000_SPECIAL_IN_THETA_DOT_PRIME_U_LEN];
+  casadi_real tau_0[PANDA_ROD_TICK_000_SPECIAL_IN_TAU_0_LEN];
+} panda_rod_tick_000_special_in;
+typedef struct {
+  casadi_real tau[PANDA_ROD_TICK_000_SPECIAL_OUT_TAU_LEN];
+  casadi_real tau_unsaturated[PANDA_ROD_TICK_000_SPECIAL_OUT_TAU_UNSATURATED_LEN];
+  casadi_real tau_safe[PANDA_ROD_TICK_000_SPECIAL_OUT_TAU_SAFE_LEN];
+  casadi_real f[PANDA_ROD_TICK_000_SPECIAL_OUT_F_LEN];
+  casadi_real theta_dot_prime_cmd[PANDA_ROD_TICK_000_SPECIAL_OUT_THETA_DOT_PRIME_CMD_LEN];
+  casadi_real f_c_cmd[PANDA_ROD_TICK_000_SPECIAL_OUT_F_C_CMD_LEN];
+  casadi_real z_next[PANDA_ROD_TICK_000_SPECIAL_OUT_Z_NEXT_LEN];
+  casadi_real power[PANDA_ROD_TICK_000_SPECIAL_OUT_POWER_LEN];
+  casadi_real power_projected[PANDA_ROD_TICK_000_SPECIAL_OUT_POWER_PROJECTED_LEN];
+  casadi_real N[PANDA_ROD_TICK_000_SPECIAL_OUT_N_LEN];
+  casadi_real theta[PANDA_ROD_TICK_000_SPECIAL_OUT_THETA_LEN];
+  casadi_real T_dot_beta[PANDA_ROD_TICK_000_SPECIAL_OUT_T_DOT_BETA_LEN];
+  casadi_real alpha_meas[PANDA_ROD_TICK_000_SPECIAL_OUT_ALPHA_MEAS_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_TICK_000_SPECIAL_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_ROD_TICK_000_SPECIAL_OUT_ORTHOGONALITY_LEN];
+  casadi_real stability[PANDA_ROD_TICK_000_SPECIAL_OUT_STABILITY_LEN];
+} panda_rod_tick_000_special_out;
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_rod_tick_000_special_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
+  const casadi_real* arg[10];
+  casadi_real* res[16];
+  casadi_int iw[1];
+  casadi_real w[336];
+} panda_rod_tick_000_special_workspace;
+/* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
+int panda_rod_tick_000_special_eval(const panda_rod_tick_000_special_in* in, panda_rod_tick_000_special_out* out, panda_rod_tick_000_special_workspace* work);
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
+int panda_rod_tick_000_special_eval_batch(long n, const panda_rod_tick_000_special_in* in, panda_rod_tick_000_special_out* out, panda_rod_tick_000_special_workspace* work, int* status);
+/* sizeof of panda_rod_tick_000_special_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
+size_t panda_rod_tick_000_special_sizeof(int which);
 
 #ifdef __cplusplus
 } /* extern "C" */

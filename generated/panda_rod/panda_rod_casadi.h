@@ -227,6 +227,42 @@ int panda_rod_tick_000_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, c
 #define panda_rod_tick_000_safe_SZ_RES 1
 #define panda_rod_tick_000_safe_SZ_IW 0
 #define panda_rod_tick_000_safe_SZ_W 0
+int panda_rod_tick_000_special(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_rod_tick_000_special_checkout(void);
+void panda_rod_tick_000_special_release(int mem);
+void panda_rod_tick_000_special_incref(void);
+void panda_rod_tick_000_special_decref(void);
+casadi_int panda_rod_tick_000_special_n_in(void);
+casadi_int panda_rod_tick_000_special_n_out(void);
+casadi_real panda_rod_tick_000_special_default_in(casadi_int i);
+const char* panda_rod_tick_000_special_name_in(casadi_int i);
+const char* panda_rod_tick_000_special_name_out(casadi_int i);
+const casadi_int* panda_rod_tick_000_special_sparsity_in(casadi_int i);
+const casadi_int* panda_rod_tick_000_special_sparsity_out(casadi_int i);
+int panda_rod_tick_000_special_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_rod_tick_000_special_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_rod_tick_000_special_SZ_ARG 10
+#define panda_rod_tick_000_special_SZ_RES 16
+#define panda_rod_tick_000_special_SZ_IW 0
+#define panda_rod_tick_000_special_SZ_W 0
+int panda_rod_tick_000_special_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_rod_tick_000_special_safe_checkout(void);
+void panda_rod_tick_000_special_safe_release(int mem);
+void panda_rod_tick_000_special_safe_incref(void);
+void panda_rod_tick_000_special_safe_decref(void);
+casadi_int panda_rod_tick_000_special_safe_n_in(void);
+casadi_int panda_rod_tick_000_special_safe_n_out(void);
+casadi_real panda_rod_tick_000_special_safe_default_in(casadi_int i);
+const char* panda_rod_tick_000_special_safe_name_in(casadi_int i);
+const char* panda_rod_tick_000_special_safe_name_out(casadi_int i);
+const casadi_int* panda_rod_tick_000_special_safe_sparsity_in(casadi_int i);
+const casadi_int* panda_rod_tick_000_special_safe_sparsity_out(casadi_int i);
+int panda_rod_tick_000_special_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_rod_tick_000_special_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_rod_tick_000_special_safe_SZ_ARG 2
+#define panda_rod_tick_000_special_safe_SZ_RES 1
+#define panda_rod_tick_000_special_safe_SZ_IW 0
+#define panda_rod_tick_000_special_safe_SZ_W 0
 void panda_rod__casadi_version(int* major, int* minor, int* patch);
 int panda_rod__casadi_int_size(void);
 int panda_rod__casadi_real_size(void);
