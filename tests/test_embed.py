@@ -156,6 +156,31 @@ def test_paper_000_tick_builds_and_runs(args, task, rank, tmp_path):
     _assert_libc_libm_only(embed / "build" / f"tick_{task}")
 
 
+@pytest.mark.parametrize("task, rank", [("panda_rod", 2), ("panda_plane", 3)])
+def test_fused_tick_builds_and_runs(task, rank, tmp_path):
+    """examples/embed/fused_loop.c: paper 000's tick as one tick_000 call in the 1 kHz loop, on
+    the previous tick's theta, T_dot_beta and N (the file's header): the force loop still
+    tracks alpha_d, to the change of N over one tick (measured 1.8e-5 relative)."""
+    embed = _stage(tmp_path, task)
+    proc = _make(embed, "fused", f"TASK={task}", "TICKS=50")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert f"contacts: r = {rank}" in out
+    assert "50 ticks at 1000 Hz: fused tick_000" in out
+    match = re.search(r"^alpha_meas:(.*) \(alpha_d:(.*)\)$", out, re.M)
+    assert match, out
+    alpha_meas = [float(x) for x in match.group(1).split()]
+    alpha_d = [float(x) for x in match.group(2).split()]
+    assert len(alpha_meas) == len(alpha_d) == rank
+    assert alpha_meas == pytest.approx(alpha_d, rel=1e-4)
+    assert alpha_meas != pytest.approx(alpha_d, rel=1e-9)  # one tick late, as documented
+    _assert_libc_libm_only(embed / "build" / f"fused_{task}")
+    (tmp_path / "plain").mkdir()
+    proc = _make(_stage(tmp_path / "plain", "panda"), "fused", "TASK=panda")
+    assert proc.returncode != 0 and "fused_loop.c (make fused) needs the task's tick_000" in (
+        proc.stderr)
+
+
 def test_tick_refuses_a_task_without_the_tick_functions(tmp_path):
     embed = _stage(tmp_path, "panda")
     proc = _make(embed, "tick", "TASK=panda")

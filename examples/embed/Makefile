@@ -6,6 +6,8 @@
 #                                        (contact + force_loop + decoupled_control; a task
 #                                        without them stops the build with an #error)
 #   make rod                             the same as make tick TASK=panda_rod
+#   make fused TASK=panda_rod [TICKS=500] build/fused_$(TASK): the same tick as one call,
+#                                        tick_000 (fused_loop.c; needs tick_000)
 #   make [TASK=...] all | tick_bin | clean
 TASK ?= panda
 TICKS ?= 500
@@ -17,6 +19,7 @@ TASK_UPPER := $(shell echo '$(TASK)' | tr a-z A-Z)
 DEFINES := -DTASK=$(TASK) -DTASK_UPPER=$(TASK_UPPER)
 EMBED_BIN := build/embed_$(TASK)
 TICK_BIN := build/tick_$(TASK)
+FUSED_BIN := build/fused_$(TASK)
 TASK_FILES := $(GEN)/$(TASK).c $(GEN)/$(TASK).h
 
 all: $(EMBED_BIN)
@@ -34,6 +37,13 @@ $(TICK_BIN): rod_loop.c embed_task.h task_names.h $(TASK_FILES)
 
 tick_bin: $(TICK_BIN)
 
+$(FUSED_BIN): fused_loop.c embed_task.h task_names.h $(TASK_FILES)
+	mkdir -p build
+	$(CC) $(CFLAGS) -I$(GEN) $(DEFINES) fused_loop.c $(GEN)/$(TASK).c -o $@ -lm
+
+fused: $(FUSED_BIN)
+	./$(FUSED_BIN) $(TICKS)
+
 tick: $(TICK_BIN)
 	./$(TICK_BIN) $(TICKS)
 
@@ -50,4 +60,4 @@ $(TASK_FILES):
 clean:
 	rm -rf build
 
-.PHONY: all run tick_bin tick rod clean
+.PHONY: all run tick_bin tick rod fused clean
