@@ -198,7 +198,7 @@ def test_make_says_how_to_generate_a_missing_task(tmp_path):
     assert "generated/ur5/ur5.c not found; generate the task first" in proc.stderr
 
 
-def test_cmake_builds_both_programs(tmp_path):
+def test_cmake_builds_every_program(tmp_path):
     if shutil.which("cmake") is None:
         pytest.skip("cmake not installed")
     embed = _stage(tmp_path, "panda_rod")
@@ -217,7 +217,11 @@ def test_cmake_builds_both_programs(tmp_path):
                           text=True, check=False)
     assert tick.returncode == 0, tick.stdout + tick.stderr
     assert "20 ticks at 1000 Hz: paper-000 tick" in tick.stdout
-    for binary in ("embed_panda_rod", "tick_panda_rod"):
+    fused = subprocess.run([str(build / "fused_panda_rod"), "20"], capture_output=True,
+                           text=True, check=False)
+    assert fused.returncode == 0, fused.stdout + fused.stderr
+    assert "20 ticks at 1000 Hz: fused tick_000" in fused.stdout
+    for binary in ("embed_panda_rod", "tick_panda_rod", "fused_panda_rod"):
         _assert_libc_libm_only(build / binary)
 
 
@@ -236,3 +240,4 @@ def test_cmake_leaves_the_tick_out_for_a_task_without_it(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert (build / "embed_double_pendulum").is_file()
     assert not (build / "tick_double_pendulum").exists()
+    assert not (build / "fused_double_pendulum").exists()

@@ -2,7 +2,8 @@
 #   cmake -S examples/embed -B build/embed -DTASK=panda_rod && cmake --build build/embed
 # builds embed_<task> (main.c) and, when the task's header declares contact, force_loop and
 # decoupled_control, tick_<task> (rod_loop.c). TICK=ON forces the tick (a task without those
-# functions then stops at an #error), TICK=OFF leaves it out.
+# functions then stops at an #error), TICK=OFF leaves it out. fused_<task> (fused_loop.c, the
+# same tick as one tick_000 call) is built when the header declares tick_000.
 cmake_minimum_required(VERSION 3.16)
 project(hybridgen_embed C)
 
@@ -51,4 +52,8 @@ else()
 endif()
 if(build_tick)
   embed_program(tick_${TASK} rod_loop.c)
+endif()
+file(STRINGS "${gen_dir}/${TASK}.h" fused_port REGEX "#define ${TASK_UPPER}_TICK_000_AVAILABLE ")
+if(fused_port)
+  embed_program(fused_${TASK} fused_loop.c)
 endif()
