@@ -61,8 +61,9 @@ HEADLINE = {"dynamics": "panda", "decoupled_control": "panda_rod"}
 CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
 # Counted with cachegrind (host-independent): every tick's stages, the fused ticks, dynamics.
 COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
-           "surface_coordinates", "cole_control", "tick_001")
+           "surface_coordinates", "cole_control", "tick_001", "tick_000_special")
 TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
+               "tick_000_special": ("contact", "force_loop", "decoupled_control"),
                "tick_001": ("surface_coordinates", "cole_control")}
 # Simulated caches (size, associativity, line; bytes), fixed so that the counts do not depend
 # on the host: 32 KiB 8-way first-level caches and an 8 MiB last level, 64-byte lines.

@@ -73,6 +73,9 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         task["functions"][f]["counts"]["instructions"] for f in tick["stages"]))
     # one evaluation of the robot model instead of three: fewer instructions than the stages
     assert tick["fused"]["instructions"] < tick["separate"]["instructions"]
+    # the task's constants folded (tasks/panda_rod.toml [codegen.structure]): fewer still
+    special = task["ticks"]["tick_000_special"]
+    assert special["fused"]["instructions"] < tick["fused"]["instructions"]
     machine = report["machine"]
     assert machine["cpu"] and machine["simulated_caches"]["I1"] == [32768, 8, 64]
     batch = report["python"]["batch"]

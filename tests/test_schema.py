@@ -34,6 +34,7 @@ UNKNOWN = {
     "environment": ROBOT + "[environment]\ntypo = 1\n",
     "safety": ROBOT + "[safety]\ntypo = 1\n",
     "codegen": ROBOT + "[codegen]\ntypo = 1\n",
+    "codegen.structure": ROBOT + "[codegen.structure]\ntypo = 1\n",
 }
 
 
