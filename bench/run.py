@@ -62,8 +62,9 @@ HEADLINE = {"dynamics": "panda", "decoupled_control": "panda_rod"}
 CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
 # Counted with cachegrind (host-independent): every tick's stages, the fused ticks, dynamics.
 COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
-           "surface_coordinates", "cole_control", "tick_001")
+           "surface_coordinates", "cole_control", "tick_001", "tick_000_special")
 TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
+               "tick_000_special": ("contact", "force_loop", "decoupled_control"),
                "tick_001": ("surface_coordinates", "cole_control")}
 # Timed cold as well (timing.h bench_time_cold: 1 ms sleeps, then sleeps and a cache sweep),
 # on both sides: the ticks in every task, dynamics where the task has a tick or is panda's.

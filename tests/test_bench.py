@@ -97,6 +97,9 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
         assert entry["cold_ratio"]["sweep_median_ns"] == pytest.approx(
             entry["pinocchio"]["cold"]["sweep"]["median_ns"]
             / entry["c"]["cold"]["sweep"]["median_ns"])
+    # the task's constants folded (tasks/panda_rod.toml [codegen.structure]): fewer still
+    special = task["ticks"]["tick_000_special"]
+    assert special["fused"]["instructions"] < tick["fused"]["instructions"]
     machine = report["machine"]
     assert machine["cpu"] and machine["simulated_caches"]["I1"] == [32768, 8, 64]
     assert {c["level"] for c in machine["cpu0_caches"]} >= {1, 2}

@@ -156,6 +156,31 @@ def test_paper_000_tick_builds_and_runs(args, task, rank, tmp_path):
     _assert_libc_libm_only(embed / "build" / f"tick_{task}")
 
 
+@pytest.mark.parametrize("task, rank", [("panda_rod", 2), ("panda_plane", 3)])
+def test_fused_tick_builds_and_runs(task, rank, tmp_path):
+    """examples/embed/fused_loop.c: paper 000's tick as one tick_000 call in the 1 kHz loop, on
+    the previous tick's theta, T_dot_beta and N (the file's header): the force loop still
+    tracks alpha_d, to the change of N over one tick (measured 1.8e-5 relative)."""
+    embed = _stage(tmp_path, task)
+    proc = _make(embed, "fused", f"TASK={task}", "TICKS=50")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    out = proc.stdout
+    assert f"contacts: r = {rank}" in out
+    assert "50 ticks at 1000 Hz: fused tick_000" in out
+    match = re.search(r"^alpha_meas:(.*) \(alpha_d:(.*)\)$", out, re.M)
+    assert match, out
+    alpha_meas = [float(x) for x in match.group(1).split()]
+    alpha_d = [float(x) for x in match.group(2).split()]
+    assert len(alpha_meas) == len(alpha_d) == rank
+    assert alpha_meas == pytest.approx(alpha_d, rel=1e-4)
+    assert alpha_meas != pytest.approx(alpha_d, rel=1e-9)  # one tick late, as documented
+    _assert_libc_libm_only(embed / "build" / f"fused_{task}")
+    (tmp_path / "plain").mkdir()
+    proc = _make(_stage(tmp_path / "plain", "panda"), "fused", "TASK=panda")
+    assert proc.returncode != 0 and "fused_loop.c (make fused) needs the task's tick_000" in (
+        proc.stderr)
+
+
 def test_tick_refuses_a_task_without_the_tick_functions(tmp_path):
     embed = _stage(tmp_path, "panda")
     proc = _make(embed, "tick", "TASK=panda")
@@ -173,7 +198,7 @@ def test_make_says_how_to_generate_a_missing_task(tmp_path):
     assert "generated/ur5/ur5.c not found; generate the task first" in proc.stderr
 
 
-def test_cmake_builds_both_programs(tmp_path):
+def test_cmake_builds_every_program(tmp_path):
     if shutil.which("cmake") is None:
         pytest.skip("cmake not installed")
     embed = _stage(tmp_path, "panda_rod")
@@ -192,7 +217,11 @@ def test_cmake_builds_both_programs(tmp_path):
                           text=True, check=False)
     assert tick.returncode == 0, tick.stdout + tick.stderr
     assert "20 ticks at 1000 Hz: paper-000 tick" in tick.stdout
-    for binary in ("embed_panda_rod", "tick_panda_rod"):
+    fused = subprocess.run([str(build / "fused_panda_rod"), "20"], capture_output=True,
+                           text=True, check=False)
+    assert fused.returncode == 0, fused.stdout + fused.stderr
+    assert "20 ticks at 1000 Hz: fused tick_000" in fused.stdout
+    for binary in ("embed_panda_rod", "tick_panda_rod", "fused_panda_rod"):
         _assert_libc_libm_only(build / binary)
 
 
@@ -211,3 +240,4 @@ def test_cmake_leaves_the_tick_out_for_a_task_without_it(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert (build / "embed_double_pendulum").is_file()
     assert not (build / "tick_double_pendulum").exists()
+    assert not (build / "fused_double_pendulum").exists()
