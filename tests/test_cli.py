@@ -1,6 +1,7 @@
 """The CLI a new user needs (runtime/cli/__main__.py): --version, the functions in codegen's
-help, example-robot-data robots by any folder or URDF name, `schema`, and `demo` outside the
-repository (one line, no traceback). Each case runs ``python -m hybridgen`` in a subprocess."""
+help, example-robot-data robots by any folder or URDF name, `schema`, `tasks` (the shipped task
+files), and `demo`'s option errors (one line, no traceback). Each case runs
+``python -m hybridgen`` in a subprocess."""
 
 from __future__ import annotations
 
@@ -107,11 +108,39 @@ def test_example_robot_user_errors(tmp_path, args, expected):
                       "hybridgen codegen: error:", expected)
 
 
-def test_demo_outside_the_repository(tmp_path):
-    assert_user_error(hybridgen("demo", "--out", tmp_path / "demo", cwd=tmp_path),
-                      "hybridgen demo: error: --root .: no tasks/panda.toml",
-                      "runs in a checkout of the hybridgen repository")
+def test_demo_root_that_is_no_checkout(tmp_path):
+    """An explicit --root must hold tasks/ and generated/; outside a checkout without --root
+    the demo runs from the cache instead (tests/test_wheel.py)."""
+    assert_user_error(hybridgen("demo", "--root", tmp_path, "--out", tmp_path / "demo"),
+                      f"hybridgen demo: error: --root {tmp_path}: no tasks/panda.toml",
+                      "--root is a checkout of the hybridgen repository")
     assert not (tmp_path / "demo").exists()
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--only", "bogus,contact"], "--only bogus,contact: no part named bogus (parts: "
+                                  "computed_torque, contact, surfaces, environment, parallel)"),
+    (["--root", ".", "--cache", "cache"], "give --root or --cache, not both"),
+], ids=["unknown_part", "root_and_cache"])
+def test_demo_option_errors(tmp_path, args, expected):
+    assert_user_error(hybridgen("demo", *args, "--out", tmp_path / "demo", cwd=tmp_path),
+                      "hybridgen demo: error:", expected)
+    assert not (tmp_path / "cache").exists()
+
+
+def test_tasks_lists_the_shipped_task_files():
+    proc = hybridgen("tasks")
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split(maxsplit=2) for line in proc.stdout.splitlines()]
+    assert [row[0] for row in rows] == sorted(p.stem for p in ROOT.glob("tasks/*.toml"))
+    assert rows[[row[0] for row in rows].index("hand_pen")][1] == "robots/three_finger_hand.urdf"
+    assert hybridgen("tasks", "--path").stdout == f"{ROOT / 'tasks'}\n"
+
+
+def test_codegen_unknown_shipped_task(tmp_path):
+    assert_user_error(hybridgen("codegen", "--task", "nope", "--out", tmp_path),
+                      "hybridgen codegen: error: --task nope: no shipped task 'nope' "
+                      "(hybridgen tasks lists them: cartesian3_peg, ")
 
 
 def test_demo_root_missing_a_generated_task(tmp_path):

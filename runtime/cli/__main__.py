@@ -3,22 +3,31 @@
     python -m hybridgen codegen TASK.toml [TASK.toml ...] [--out DIR]
     python -m hybridgen codegen --urdf PATH --frame FRAME [--lock J1,J2] --name NAME [--out DIR]
     python -m hybridgen codegen --example-robot-data ROBOT --frame FRAME --name NAME ...
+    python -m hybridgen codegen --task NAME [--task NAME ...] [--out DIR]
 
 Each task is written to ``DIR/<task name>/`` (default DIR: ``generated``), and DIR gets the
 CMake package of its task folders, ``DIR/CMakeLists.txt`` (``hybridgen.derive.package``).
 ``codegen --list-functions`` names every function, ``--list-robots`` every example-robot-data
 robot by the name ``--example-robot-data`` and a task's ``robot.example_robot_data`` take.
+``--task NAME`` is a task file shipped with hybridgen (also in an installed wheel):
+
+    python -m hybridgen tasks [--path]
+
+lists the shipped task files (name, robot, description); ``--path`` prints their folder, to copy
+one as the start of your own.
 
     python -m hybridgen schema [--markdown]
 
 prints every key of a task file (table, key, type, unit, default, meaning) from the parser's own
 tables; ``--markdown`` prints docs/tasks.md (the reference and the "your own robot" guide).
 
-    python -m hybridgen demo [--out DIR]
+    python -m hybridgen demo [--out DIR] [--only PART ...] [--root DIR | --cache DIR]
 
 runs the closed-loop demonstrations (``hybridgen.runtime.scenarios``) and saves their plots in DIR;
-it reads the repository's tasks/ and generated/ (``--root``, default the current folder), which
-an installed wheel does not ship.
+``--only`` runs some of them (``DEMO_PARTS``). It reads tasks/ and generated/ of ``--root``, by
+default the current folder when it is a checkout; elsewhere (an installed wheel) it copies the
+shipped tasks to a cache folder and generates the ones it needs there once (``--cache`` BASE:
+``BASE/demo/<version>-<digest>``, default base ``$HYBRIDGEN_CACHE`` or ``~/.cache/hybridgen``).
 
     python -m hybridgen simulate TASK.toml [--out DIR] [--duration S] [--dt S] [--generated DIR]
 
@@ -46,7 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hybridgen import sweep_cli
+from hybridgen import shipped, sweep_cli
 
 
 class UsageError(Exception):
@@ -182,19 +191,25 @@ def _codegen(args: argparse.Namespace) -> int:
     try:
         if args.urdf and args.example_robot_data:
             raise TaskError("give --urdf or --example-robot-data, not both")
+        task_files = list(args.tasks)
+        for name in args.task or []:
+            try:
+                task_files.append(str(shipped.task_file(name)))
+            except KeyError as exc:
+                raise TaskError(f"--task {name}: {exc.args[0]}") from exc
         if args.urdf or args.example_robot_data:
             option = "--urdf" if args.urdf else "--example-robot-data"
-            if args.tasks or not (args.frame and args.name):
+            if task_files or not (args.frame and args.name):
                 raise TaskError(f"{option} needs --frame and --name, and no task file")
             urdf, source, where = _command_line_urdf(args)
             lock = [j for j in (args.lock or "").split(",") if j]
             tasks = [task_from_urdf(urdf, args.frame, args.name, lock,
                                     args.functions.split(","), source, where)]
         else:
-            if not args.tasks:
-                raise TaskError("give task files, or --urdf (or --example-robot-data), --frame "
-                                "and --name")
-            tasks = [_load_task_file(path) for path in args.tasks]
+            if not task_files:
+                raise TaskError("give task files (or --task NAME), or --urdf (or "
+                                "--example-robot-data), --frame and --name")
+            tasks = [_load_task_file(path) for path in task_files]
         for task in tasks:
             check_task(task)
     except TaskError as exc:
@@ -236,44 +251,123 @@ def _schema(args: argparse.Namespace) -> int:
     return 0
 
 
-# The tasks the demonstrations load from the repository (tasks/<name>.toml and generated/<name>/;
-# the parallel ones from the checkout holding the package, runtime/scenarios/parallel_generated)
-DEMO_TASKS = ("panda", "ur5", "panda_rod", "panda_push", "panda_wrist_push", "cartesian3_peg",
-              "ur5_sphere", "ur5_figure8", "hand_pen", "ur5_crank", "ur5_spring_plate",
-              "panda_rigid_plane", "panda_plane", "ur5_parallel", "panda_parallel")
+def _tasks(args: argparse.Namespace) -> int:
+    """``hybridgen tasks``: one line per shipped task file (name, robot, description), or with
+    ``--path`` the folder that holds them."""
+    import tomllib
+
+    if args.path:
+        print(shipped.tasks_folder())
+        return 0
+    for name in shipped.task_names():
+        table = tomllib.loads(shipped.task_file(name).read_text())
+        robot = table.get("robot", {})
+        source = robot.get("example_robot_data") or robot.get("urdf", "?")
+        print(f"{name:22s} {source:30s} {table.get('description', '')}")
+    return 0
 
 
-def _demo_root(root: Path) -> Path:
-    """``root`` if it holds every task file and generated folder of ``DEMO_TASKS``, else a
+# The parts of the demo (``--only``) and the tasks each loads (tasks/<name>.toml and
+# generated/<name>/ of the demo root)
+DEMO_PARTS = {
+    "computed_torque": ("panda", "ur5"),
+    "contact": ("panda_rod", "panda_push", "panda_wrist_push"),
+    "surfaces": ("cartesian3_peg", "ur5_sphere", "ur5_figure8", "hand_pen"),
+    "environment": ("ur5_crank", "ur5_spring_plate", "panda_rigid_plane", "panda_plane"),
+    "parallel": ("ur5_parallel", "panda_parallel"),
+}
+DEMO_TASKS = tuple(name for names in DEMO_PARTS.values() for name in names)
+
+
+def _demo_root(root: Path, names: tuple[str, ...] = DEMO_TASKS) -> Path:
+    """``root`` if it holds the task file and generated folder of each of ``names``, else a
     ``UsageError`` naming the first missing one."""
-    for name in DEMO_TASKS:
+    for name in names:
         for path in (root / "tasks" / f"{name}.toml", root / "generated" / name / "manifest.json"):
             if not path.is_file():
-                raise UsageError(f"--root {root}: no {path.relative_to(root)}; the demo runs in a "
+                raise UsageError(f"--root {root}: no {path.relative_to(root)}; --root is a "
                                  "checkout of the hybridgen repository (tasks/ and generated/, "
-                                 "which the installed package does not ship): cd there or give "
-                                 "--root")
+                                 "after `make codegen`); without --root, outside a checkout, the "
+                                 "demo generates the shipped tasks into a cache folder")
     return root
 
 
+def _demo_parts(only: list[str] | None) -> list[str]:
+    """The parts ``--only`` names (comma-separated, repeatable), in ``DEMO_PARTS`` order;
+    all of them without ``--only``."""
+    if not only:
+        return list(DEMO_PARTS)
+    named = {part for value in only for part in value.split(",") if part}
+    unknown = sorted(named - set(DEMO_PARTS))
+    if unknown or not named:
+        raise UsageError(f"--only {','.join(only)}: no part named {', '.join(unknown) or 'at all'}"
+                         f" (parts: {', '.join(DEMO_PARTS)})")
+    return [part for part in DEMO_PARTS if part in named]
+
+
+def _demo_setup(args: argparse.Namespace, parts: list[str]) -> Path:
+    """The demo root: ``--root``; else the current folder when it is a checkout holding what
+    ``parts`` need; else ``shipped.demo_cache(--cache)``, prepared (tasks copied, the needed
+    ones generated) by ``shipped.prepare_root``."""
+    names = tuple(name for part in parts for name in DEMO_PARTS[part])
+    if args.root is not None:
+        if args.cache is not None:
+            raise UsageError("give --root or --cache, not both")
+        return _demo_root(Path(args.root), names)
+    if args.cache is None:
+        try:
+            return _demo_root(Path("."), names)
+        except UsageError:
+            pass
+    base = _writable_folder(Path(args.cache), "--cache") if args.cache is not None else None
+    root = shipped.demo_cache(base)
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"cannot create the demo's cache folder {root} "
+                         f"({exc.strerror or exc}); give --cache DIR") from exc
+    print(f"hybridgen demo: shipped tasks, generated code in {root / 'generated'}")
+    return shipped.prepare_root(root, names)
+
+
 def _demo(args: argparse.Namespace) -> int:
+    """``hybridgen demo``: the parts of ``--only`` (all by default) on the demo root's
+    generated code, their plots in ``--out``."""
+    try:
+        parts = _demo_parts(args.only)
+        root = _demo_setup(args, parts)
+        _writable_folder(Path(args.out), "--out")
+    except UsageError as exc:
+        print(f"hybridgen demo: error: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    if "computed_torque" in parts:
+        _computed_torque_demos(root, out)
+    if "contact" in parts:
+        _contact_demos(root, out)
+    if "surfaces" in parts:
+        _surface_demos(root, out)
+    if "environment" in parts:
+        _environment_demos(root, out)
+    if "parallel" in parts:
+        _parallel_demos(root, out)
+    return 0
+
+
+def _computed_torque_demos(root: Path, out: Path) -> None:
+    """Computed-torque tracking on the Panda and the UR5 with their generated
+    inverse_dynamics."""
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
     from hybridgen.runtime.scenarios.plots import plot_tracking
     from hybridgen.runtime.scenarios.tracking import computed_torque
     from hybridgen.runtime.simulation import RobotPlant
 
-    try:
-        root = _demo_root(Path(args.root))
-        _writable_folder(Path(args.out), "--out")
-    except UsageError as exc:
-        print(f"hybridgen demo: error: {exc}", file=sys.stderr)
-        return 2
     for name in ("panda", "ur5"):
         task = load_task(root / "tasks" / f"{name}.toml")
         demo = computed_torque(load(root / "generated" / name), RobotPlant(task.robot.model))
         model = task.robot.model
-        path = plot_tracking(demo, Path(args.out) / f"{name}_computed_torque.png",
+        path = plot_tracking(demo, out / f"{name}_computed_torque.png",
                              f"{name}: computed-torque tracking with generated inverse_dynamics",
                              [model.names[j] for j in range(1, model.njoints)
                               for _ in range(model.joints[j].nv)])
@@ -286,19 +380,14 @@ def _demo(args: argparse.Namespace) -> int:
         checkpoints += (f"; residual {np.abs(demo.error[-1]).max():.1e} rad at {t[-1]:.1f} s "
                         "(zero-order hold, proportional to dt)")
         print(f"{name}: {checkpoints} -> {path}")
-    _contact_demos(root, Path(args.out))
-    _surface_demos(root, Path(args.out))
-    _environment_demos(root, Path(args.out))
-    _parallel_demos(Path(args.out))
-    return 0
 
 
-def _parallel_demos(out: Path) -> None:
-    """Paper 002 (Siciliano): the six parallel force/position laws on the compliant plane
-    (the reference laws of runtime/scenarios/parallel_laws.py until the generated ones land)."""
+def _parallel_demos(root: Path, out: Path) -> None:
+    """Paper 002 (Siciliano): the six parallel force/position laws on the compliant plane, on
+    the generated C of ``root``'s generated/ur5_parallel and generated/panda_parallel."""
     from hybridgen.runtime.scenarios import parallel
 
-    parallel.demo(out)
+    parallel.demo(out, root / "generated")
 
 
 W_ALPHA = np.diag([1.0, 1.0, 1.0, 0.01, 0.01, 0.01])  # (15) with alpha = 0.1 m
@@ -558,6 +647,9 @@ def main(argv: list[str] | None = None) -> int:
     cg.epilog_from = _functions_epilog
     cg.add_argument("tasks", nargs="*", help="task files (tasks/*.toml)")
     cg.add_argument("--out", default="generated", help="parent folder (default: generated)")
+    cg.add_argument("--task", action="append", metavar="NAME",
+                    help="a task file shipped with hybridgen, by name (repeatable; "
+                         "`hybridgen tasks` lists them)")
     cg.add_argument("--urdf", help="URDF file (instead of task files)")
     cg.add_argument("--example-robot-data", metavar="ROBOT",
                     help="an example-robot-data robot by name (instead of --urdf; "
@@ -577,7 +669,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="print docs/tasks.md (the reference and the guide) instead")
     demo = sub.add_parser("demo", help="closed-loop simulations of generated code, with plots")
     demo.add_argument("--out", default="demo", help="folder for the plots (default: demo)")
-    demo.add_argument("--root", default=".", help="repository root (tasks/, generated/)")
+    demo.add_argument("--root", help="a checkout's root (tasks/, generated/); default: the "
+                      "current folder when it is one, else the shipped tasks generated into "
+                      "the cache")
+    demo.add_argument("--cache", metavar="BASE", help="folder for the shipped tasks' generated "
+                      "code outside a checkout (BASE/demo/<version>-<digest>; default: "
+                      "$HYBRIDGEN_CACHE or ~/.cache/hybridgen)")
+    demo.add_argument("--only", action="append", metavar="PART",
+                      help=f"run only these parts (comma-separated or repeated): "
+                           f"{', '.join(DEMO_PARTS)}")
+    tk = sub.add_parser("tasks", help="list the task files shipped with hybridgen")
+    tk.add_argument("--path", action="store_true", help="print the folder that holds them")
     sim = sub.add_parser("simulate", help="close the loop of a task's control function and "
                          "compare the error decay with the predicted one")
     sim.add_argument("task", help="task file (tasks/*.toml)")
@@ -600,6 +702,8 @@ def main(argv: list[str] | None = None) -> int:
             return _codegen(args)
         if args.command == "schema":
             return _schema(args)
+        if args.command == "tasks":
+            return _tasks(args)
         if args.command == "demo":
             return _demo(args)
         if args.command == "simulate":

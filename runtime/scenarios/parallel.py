@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -72,6 +73,7 @@ class Arm:
     plant_robot: Robot
     q0: np.ndarray
     k_N: float
+    generated_folder: Path = generated.ROOT / "generated"  # the parent of <name>_parallel/
 
     @property
     def frame(self) -> str:
@@ -82,9 +84,11 @@ class Arm:
         return self.robot.nv > 3
 
 
-def arm(name: str, payload: bool = False) -> Arm:
+def arm(name: str, payload: bool = False, generated_folder: Path | None = None) -> Arm:
     """``ur5`` (wrist locked) or ``panda`` (fingers locked); ``payload``: the plant carries
-    PAYLOAD (0.5 kg, 5 cm along the frame's z) that the controllers do not know."""
+    PAYLOAD (0.5 kg, 5 cm along the frame's z) that the controllers do not know;
+    ``generated_folder``: the parent of its generated task (default: the checkout's
+    generated/)."""
     if name == "ur5":
         urdf, frame, lock, q0, k_N = example_robot_urdf("ur5"), "tool0", UR5_LOCK, UR5_Q0, 0.0
     elif name == "panda":
@@ -94,7 +98,8 @@ def arm(name: str, payload: bool = False) -> Arm:
         raise ValueError(f"unknown arm '{name}' (ur5, panda)")
     nominal = load_urdf(urdf, frame, lock)
     plant = load_urdf(urdf, frame, lock, payload=PAYLOAD) if payload else nominal
-    return Arm(name, nominal, plant, q0.copy(), k_N)
+    return Arm(name, nominal, plant, q0.copy(), k_N,
+               generated.ROOT / "generated" if generated_folder is None else generated_folder)
 
 
 def plane_at(a: Arm, normal: np.ndarray, k: float, bilateral: bool = False) -> CompliantPlane:
@@ -274,13 +279,13 @@ def generated_law(law: str, a: Arm, reference: laws.Reference, n: np.ndarray,
     (``overrides`` replace some) and f_d = F_D n."""
     return generated.make_generated(law, a, reference, F_D * np.asarray(n, dtype=float),
                                     {**GAINS[law], **overrides}, DT, gamma=GAMMA,
-                                    nu_delta=(NU, DELTA))
+                                    nu_delta=(NU, DELTA), generated=a.generated_folder)
 
 
 def has_generated(law: str, a: Arm) -> bool:
     """Whether the arm's generated task has ``law`` (the adaptive (41) needs m = n: not the
     Panda)."""
-    return generated.FUNCTIONS[law] in generated.module(a.name)
+    return generated.FUNCTIONS[law] in generated.module(a.name, a.generated_folder)
 
 
 def scenario(law: str, a: Arm, plane: CompliantPlane, reference: laws.Reference,
@@ -691,16 +696,15 @@ def gain_regions(a: Arm, plane: CompliantPlane) -> tuple[list[dict[str, Any]], l
     return panels, runs
 
 
-def demo(out: Any) -> dict[str, float]:
+def demo(out: Any, generated_folder: Path | None = None) -> dict[str, float]:
     """Every scenario of the module docstring on the UR5 (and the Panda for tracking and
-    regulation), the plots in ``out`` and one printed line per claim; returns the figures."""
-    from pathlib import Path
-
+    regulation), the plots in ``out`` and one printed line per claim, on the generated C under
+    ``generated_folder`` (default: the checkout's generated/); returns the figures."""
     from . import plots
 
     out = Path(out)
     fig: dict[str, float] = {}
-    ur5, panda = arm("ur5"), arm("panda")
+    ur5, panda = (arm(name, generated_folder=generated_folder) for name in ("ur5", "panda"))
 
     tracking = {}
     for law in ("inverse_dynamics", "passivity"):
@@ -767,7 +771,7 @@ def demo(out: Any) -> dict[str, float]:
     print(f"002 regulation -> "
           f"{plots.plot_regulation_002(regulation, normals, lyap, out / 'regulation_002.png')}")
 
-    loaded = arm("ur5", payload=True)
+    loaded = arm("ur5", payload=True, generated_folder=generated_folder)
     plane = plane_at(loaded, TILTED, 1e4)
     x_d = set_point(plane)
     x44, x64 = equilibrium(plane, x_d), imperfect_gravity_equilibrium(loaded, plane, x_d)
