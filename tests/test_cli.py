@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import json
+import shutil
 from collections import Counter
 
 import pytest
@@ -149,3 +150,29 @@ def test_demo_root_missing_a_generated_task(tmp_path):
         (tmp_path / "tasks" / task.name).write_text(task.read_text())
     assert_user_error(hybridgen("demo", "--root", tmp_path, "--out", tmp_path / "demo"),
                       "no generated/panda/manifest.json")
+
+
+def test_demo_cache_root(tmp_path, monkeypatch, capsys):
+    """``shipped.prepare_root`` copies the task files and generates a task once; the cache
+    root's digest changes with a task file (a copy stands in for the shipped folder)."""
+    from hybridgen import shipped
+
+    root = shipped.prepare_root(tmp_path / "root", ("double_pendulum",))
+    manifest = root / "generated" / "double_pendulum" / "manifest.json"
+    assert manifest.read_bytes() == (ROOT / "generated" / "double_pendulum" /
+                                     "manifest.json").read_bytes()
+    assert sorted(p.name for p in (root / "tasks").glob("*.toml")) == \
+        sorted(p.name for p in (ROOT / "tasks").glob("*.toml"))
+    assert capsys.readouterr().out.startswith("double_pendulum: generated into ")
+    stamp = manifest.stat().st_mtime_ns
+    shipped.prepare_root(root, ("double_pendulum",))
+    assert capsys.readouterr().out == "" and manifest.stat().st_mtime_ns == stamp
+
+    before = shipped.demo_cache(tmp_path)
+    copy = tmp_path / "tasks"
+    shutil.copytree(ROOT / "tasks", copy)
+    monkeypatch.setattr(shipped, "tasks_folder", lambda: copy)
+    assert shipped.demo_cache(tmp_path) == before
+    (copy / "ur5.toml").write_text((copy / "ur5.toml").read_text() + "\n")
+    changed = shipped.demo_cache(tmp_path)
+    assert changed.parent == before.parent == tmp_path / "demo" and changed != before
