@@ -122,7 +122,8 @@ def test_demo_root_that_is_no_checkout(tmp_path):
     (["--only", "bogus,contact"], "--only bogus,contact: no part named bogus (parts: "
                                   "computed_torque, contact, surfaces, environment, parallel)"),
     (["--root", ".", "--cache", "cache"], "give --root or --cache, not both"),
-], ids=["unknown_part", "root_and_cache"])
+    (["--cache", "/proc/hybridgen"], "--cache /proc/hybridgen: cannot create the folder"),
+], ids=["unknown_part", "root_and_cache", "unwritable_cache"])
 def test_demo_option_errors(tmp_path, args, expected):
     assert_user_error(hybridgen("demo", *args, "--out", tmp_path / "demo", cwd=tmp_path),
                       "hybridgen demo: error:", expected)

@@ -321,13 +321,13 @@ def _demo_setup(args: argparse.Namespace, parts: list[str]) -> Path:
             pass
     base = _writable_folder(Path(args.cache), "--cache") if args.cache is not None else None
     root = shipped.demo_cache(base)
+    print(f"hybridgen demo: shipped tasks, generated code in {root / 'generated'}")
     try:
         root.mkdir(parents=True, exist_ok=True)
+        return shipped.prepare_root(root, names)
     except OSError as exc:
-        raise UsageError(f"cannot create the demo's cache folder {root} "
+        raise UsageError(f"cannot write the demo's cache folder {exc.filename or root} "
                          f"({exc.strerror or exc}); give --cache DIR") from exc
-    print(f"hybridgen demo: shipped tasks, generated code in {root / 'generated'}")
-    return shipped.prepare_root(root, names)
 
 
 def _demo(args: argparse.Namespace) -> int:
