@@ -1,11 +1,13 @@
 """The CLI a new user needs (runtime/cli/__main__.py): --version, the functions in codegen's
-help, example-robot-data robots by any folder or URDF name, `schema`, and `demo` outside the
-repository (one line, no traceback). Each case runs ``python -m hybridgen`` in a subprocess."""
+help, example-robot-data robots by any folder or URDF name, `schema`, `tasks` (the shipped task
+files), and `demo`'s option errors (one line, no traceback). Each case runs
+``python -m hybridgen`` in a subprocess."""
 
 from __future__ import annotations
 
 import importlib.metadata
 import json
+import shutil
 from collections import Counter
 
 import pytest
@@ -107,11 +109,40 @@ def test_example_robot_user_errors(tmp_path, args, expected):
                       "hybridgen codegen: error:", expected)
 
 
-def test_demo_outside_the_repository(tmp_path):
-    assert_user_error(hybridgen("demo", "--out", tmp_path / "demo", cwd=tmp_path),
-                      "hybridgen demo: error: --root .: no tasks/panda.toml",
-                      "runs in a checkout of the hybridgen repository")
+def test_demo_root_that_is_no_checkout(tmp_path):
+    """An explicit --root must hold tasks/ and generated/; outside a checkout without --root
+    the demo runs from the cache instead (tests/test_wheel.py)."""
+    assert_user_error(hybridgen("demo", "--root", tmp_path, "--out", tmp_path / "demo"),
+                      f"hybridgen demo: error: --root {tmp_path}: no tasks/panda.toml",
+                      "--root is a checkout of the hybridgen repository")
     assert not (tmp_path / "demo").exists()
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--only", "bogus,contact"], "--only bogus,contact: no part named bogus (parts: "
+                                  "computed_torque, contact, surfaces, environment, parallel)"),
+    (["--root", ".", "--cache", "cache"], "give --root or --cache, not both"),
+    (["--cache", "/proc/hybridgen"], "--cache /proc/hybridgen: cannot create the folder"),
+], ids=["unknown_part", "root_and_cache", "unwritable_cache"])
+def test_demo_option_errors(tmp_path, args, expected):
+    assert_user_error(hybridgen("demo", *args, "--out", tmp_path / "demo", cwd=tmp_path),
+                      "hybridgen demo: error:", expected)
+    assert not (tmp_path / "cache").exists()
+
+
+def test_tasks_lists_the_shipped_task_files():
+    proc = hybridgen("tasks")
+    assert proc.returncode == 0, proc.stderr
+    rows = [line.split(maxsplit=2) for line in proc.stdout.splitlines()]
+    assert [row[0] for row in rows] == sorted(p.stem for p in ROOT.glob("tasks/*.toml"))
+    assert rows[[row[0] for row in rows].index("hand_pen")][1] == "robots/three_finger_hand.urdf"
+    assert hybridgen("tasks", "--path").stdout == f"{ROOT / 'tasks'}\n"
+
+
+def test_codegen_unknown_shipped_task(tmp_path):
+    assert_user_error(hybridgen("codegen", "--task", "nope", "--out", tmp_path),
+                      "hybridgen codegen: error: --task nope: no shipped task 'nope' "
+                      "(hybridgen tasks lists them: cartesian3_peg, ")
 
 
 def test_demo_root_missing_a_generated_task(tmp_path):
@@ -120,3 +151,29 @@ def test_demo_root_missing_a_generated_task(tmp_path):
         (tmp_path / "tasks" / task.name).write_text(task.read_text())
     assert_user_error(hybridgen("demo", "--root", tmp_path, "--out", tmp_path / "demo"),
                       "no generated/panda/manifest.json")
+
+
+def test_demo_cache_root(tmp_path, monkeypatch, capsys):
+    """``shipped.prepare_root`` copies the task files and generates a task once; the cache
+    root's digest changes with a task file (a copy stands in for the shipped folder)."""
+    from hybridgen import shipped
+
+    root = shipped.prepare_root(tmp_path / "root", ("double_pendulum",))
+    manifest = root / "generated" / "double_pendulum" / "manifest.json"
+    assert manifest.read_bytes() == (ROOT / "generated" / "double_pendulum" /
+                                     "manifest.json").read_bytes()
+    assert sorted(p.name for p in (root / "tasks").glob("*.toml")) == \
+        sorted(p.name for p in (ROOT / "tasks").glob("*.toml"))
+    assert capsys.readouterr().out.startswith("double_pendulum: generated into ")
+    stamp = manifest.stat().st_mtime_ns
+    shipped.prepare_root(root, ("double_pendulum",))
+    assert capsys.readouterr().out == "" and manifest.stat().st_mtime_ns == stamp
+
+    before = shipped.demo_cache(tmp_path)
+    copy = tmp_path / "tasks"
+    shutil.copytree(ROOT / "tasks", copy)
+    monkeypatch.setattr(shipped, "tasks_folder", lambda: copy)
+    assert shipped.demo_cache(tmp_path) == before
+    (copy / "ur5.toml").write_text((copy / "ur5.toml").read_text() + "\n")
+    changed = shipped.demo_cache(tmp_path)
+    assert changed.parent == before.parent == tmp_path / "demo" and changed != before
