@@ -3,6 +3,7 @@ never a Python traceback. Each case runs ``python -m hybridgen`` in a subprocess
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -124,3 +125,31 @@ def test_simulate_unloadable_generated_c(tmp_path):
                           cwd=ROOT, capture_output=True, text=True, check=False,
                           env=dict(os.environ, HYBRIDGEN_CACHE=str(env_cache)))
     assert_user_error(proc, "hybridgen simulate: error: cannot load the generated code in")
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback(tmp_path, monkeypatch, capsys):
+    """`hybridgen codegen --list-robots | head -1`: stdout's reader has gone, every write raises
+    BrokenPipeError; the CLI returns 1 with nothing on stderr, like any Unix filter (Python's
+    own handling prints a traceback), and points stdout's descriptor at /dev/null so that the
+    interpreter's final flush cannot raise again. In-process, so no timing decides when the
+    pipe breaks."""
+    from hybridgen.__main__ import main
+
+    class Gone(io.TextIOBase):
+        def __init__(self, fd: int) -> None:
+            self.fd = fd
+
+        def write(self, text: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self) -> int:
+            return self.fd
+
+    fd = os.open(tmp_path / "stdout", os.O_WRONLY | os.O_CREAT)
+    try:
+        monkeypatch.setattr(sys, "stdout", Gone(fd))
+        assert main(["codegen", "--list-robots"]) == 1
+        assert os.path.samestat(os.fstat(fd), os.stat(os.devnull))
+    finally:
+        os.close(fd)
+    assert capsys.readouterr().err == ""

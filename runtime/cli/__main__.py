@@ -47,6 +47,7 @@ from __future__ import annotations
 import argparse
 import importlib.metadata
 import json
+import os
 import sys
 import time
 import warnings
@@ -735,6 +736,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "sweep":
             return sweep_cli.command(args)
         return 2  # pragma: no cover - argparse rejects unknown commands
+    except BrokenPipeError:
+        # The reader left (`hybridgen codegen --list-robots | head`): no traceback; stdout goes
+        # to /dev/null so that the interpreter's final flush does not raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     finally:
         warnings.formatwarning = previous
 
