@@ -381,6 +381,11 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
         gen = fn.batch(**stacked(fn, pools[name], len(pools[name])))
         ref = np.fromfile(out / f"{name}.out").reshape(len(pools[name]), -1)
         offset, worst = 0, 0.0
+        # Round-off grows like 1/pivot_ratio (the pool keeps near-singular draws, status +2):
+        # a row's difference is read against 1e-8 max(1, 1e-3 / pivot_ratio), as on the
+        # Cortex-M7 (bench/cortex_m7.py), i.e. exactly 1e-8 where pivot_ratio >= 1e-3.
+        conditioning = (np.maximum(1.0, 1e-3 / np.maximum(gen["pivot_ratio"].reshape(-1), 1e-300))
+                        if "pivot_ratio" in gen else np.ones(len(pools[name])))
         for port in fn.outputs:
             if port.name not in ports:
                 continue
@@ -388,7 +393,7 @@ def bench_pinocchio(task, module, pools, out: Path, exe: Path, calls: int, reps:
             theirs = ref[:, offset:offset + port.size]
             if port.name == "tau_unsaturated" and not task.gravity_in_torque:
                 theirs = theirs - gravity_torques(task.robot.model, pools[name])
-            scale = np.maximum(1.0, np.abs(theirs))
+            scale = np.maximum(1.0, np.abs(theirs)) * conditioning[:, None]
             worst = max(worst, float(np.max(np.abs(ours - theirs) / scale)))
             offset += port.size
         agreement[name] = worst
@@ -745,6 +750,7 @@ def main(argv: list[str] | None = None) -> int:
     build = out / "build"
     build.mkdir(parents=True, exist_ok=True)
     rng = np.random.default_rng(SEED)
+    pin.seed(SEED)  # pin.randomConfiguration draws q from Pinocchio's own generator
     pinocchio_exe = build_pinocchio(BENCH / "build")  # shared by every --out: one compile
     batch_task = "panda" if "panda" in tasks else tasks[0]
     cold = cold_setup(20 if args.quick else COLD_CALLS)
