@@ -41,9 +41,10 @@ from __future__ import annotations
 import dataclasses
 import sys
 import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -507,30 +508,39 @@ def table(module: GeneratedModule, task: Task, scenes: dict[str, Table] | None =
     return runs
 
 
-def markdown(runs: list[Run]) -> str:
-    """The runs as issue 14's table: per cell the 20 ms-mean force error (mean / max, N), the
-    path error (mean / max, mm), the largest tilt (degrees), the contact loss (%) and the
-    touchdown overshoot (largest force above 10 N while pressing, N)."""
+def scene_table(runs: Sequence[Any], cell: Callable[[dict[str, float]], str]) -> str:
+    """Runs (each with ``scene``, ``controller``, ``figures``) as a markdown table: a row per
+    scene, a column per controller (both in first-seen order), each cell ``cell(figures)``."""
     scenes = list(dict.fromkeys(r.scene for r in runs))
     controllers = list(dict.fromkeys(r.controller for r in runs))
     lines = ["| scene | " + " | ".join(controllers) + " |",
              "|---|" + "---|" * len(controllers)]
     for scene in scenes:
-        cells = []
-        for c in controllers:
-            f = next(r.figures for r in runs if r.scene == scene and r.controller == c)
-            cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
-                    f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
-                    f"tilt {np.degrees(f['tilt_max']):.2f} deg, "
-                    f"loss {100 * f['contact_loss']:.1f} %, "
-                    f"touchdown {f['touchdown_overshoot']:+.2f} N")
-            if np.isfinite(f["tip_1deg_at"]):
-                cell += f", tilt > 1 deg {f['tip_1deg_at']:.2f} s into the slide"
-            if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:
-                cell += f", stopped {f['slide_time']:.2f} s into the slide"
-            cells.append(cell)
+        cells = [cell(next(r.figures for r in runs if r.scene == scene and r.controller == c))
+                 for c in controllers]
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def _slide_cell(f: dict[str, float]) -> str:
+    """One cell of ``markdown``."""
+    cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
+            f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
+            f"tilt {np.degrees(f['tilt_max']):.2f} deg, "
+            f"loss {100 * f['contact_loss']:.1f} %, "
+            f"touchdown {f['touchdown_overshoot']:+.2f} N")
+    if np.isfinite(f["tip_1deg_at"]):
+        cell += f", tilt > 1 deg {f['tip_1deg_at']:.2f} s into the slide"
+    if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:
+        cell += f", stopped {f['slide_time']:.2f} s into the slide"
+    return cell
+
+
+def markdown(runs: list[Run]) -> str:
+    """The runs as issue 14's table: per cell the 20 ms-mean force error (mean / max, N), the
+    path error (mean / max, mm), the largest tilt (degrees), the contact loss (%) and the
+    touchdown overshoot (largest force above 10 N while pressing, N)."""
+    return scene_table(runs, _slide_cell)
 
 
 def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:

@@ -87,6 +87,7 @@ from .mujoco_contact import (
     _osc,
     _pinocchio_terms,
     locked_joints,
+    scene_table,
     task_urdf,
 )
 from .surfaces import figure8_trajectory
@@ -586,30 +587,25 @@ def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
     }
 
 
+def _scene_cell(f: dict[str, float]) -> str:
+    """One cell of ``markdown``."""
+    cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
+            f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
+            f"{np.degrees(f['orientation_error_max']):.2f} deg, "
+            f"loss {100 * f['contact_loss']:.1f} %")
+    if np.isfinite(f["plate_max"]):
+        cell += f", plate {1e3 * f['plate_max']:.1f} mm"
+    if f["time"] < f["duration"] - 2 * DT:
+        cell += f", stopped at {f['time']:.2f} s"
+    if f["refusals"]:
+        cell += f", {f['refusals']:.0f} refusals"
+    return cell
+
+
 def markdown(runs: list[SceneRun]) -> str:
     """Runs as a table: per cell force error mean / max (N), path error mean / max (mm),
     orientation error max (degrees), contact loss (%), plate deflection (mm)."""
-    scenes = list(dict.fromkeys(r.scene for r in runs))
-    controllers = list(dict.fromkeys(r.controller for r in runs))
-    lines = ["| scene | " + " | ".join(controllers) + " |",
-             "|---|" + "---|" * len(controllers)]
-    for scene in scenes:
-        cells = []
-        for c in controllers:
-            f = next(r.figures for r in runs if r.scene == scene and r.controller == c)
-            cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
-                    f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
-                    f"{np.degrees(f['orientation_error_max']):.2f} deg, "
-                    f"loss {100 * f['contact_loss']:.1f} %")
-            if np.isfinite(f["plate_max"]):
-                cell += f", plate {1e3 * f['plate_max']:.1f} mm"
-            if f["time"] < f["duration"] - 2 * DT:
-                cell += f", stopped at {f['time']:.2f} s"
-            if f["refusals"]:
-                cell += f", {f['refusals']:.0f} refusals"
-            cells.append(cell)
-        lines.append(f"| {scene} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return scene_table(runs, _scene_cell)
 
 
 def main() -> None:
