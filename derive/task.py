@@ -23,6 +23,7 @@ parses: it does not know the derivations, so whether the task can have the funct
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 import tomllib
 from collections.abc import Mapping
@@ -81,6 +82,9 @@ ROBOT_KEYS = {
     "gravity_in_torque": Key("bool", "", "true",
                              "false: every torque command omits g(q), which the robot adds "
                              "(libfranka's convention); the functions then output g"),
+    "q_reference": Key("nq numbers, within the joint limits", "rad, m", "none",
+                       "a configuration where the task's contact or surface holds: the "
+                       "viewer's default q and a start for the scenarios"),
 }
 PAYLOAD_KEYS = {
     "mass": Key("number", "kg", REQUIRED, "the held body's mass"),
@@ -124,6 +128,7 @@ class Task:
     gravity_in_torque: bool = True  # False: every torque omits g(q), the robot adds it (libfranka)
     residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
     wrist: Wrist | None = None  # the end effector on a compliant wrist (004 Fig. 3b)
+    q_reference: tuple[float, ...] | None = None  # nq; None: none declared
     structure: Structure | None = None  # [codegen.structure]: tick_000_special's constants
 
     @property
@@ -242,6 +247,31 @@ def _saturation(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, An
     if "gravity_in_torque" in table:
         result["gravity_in_torque"] = _get(table, "gravity_in_torque", bool, "robot.", path)
     return result
+
+
+def _q_reference(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, Any]:
+    """robot.q_reference: nq finite numbers within the model's position limits (locked
+    joints removed)."""
+    if "q_reference" not in table:
+        return {}
+    where = "robot.q_reference"
+    value = table["q_reference"]
+    if (not isinstance(value, list)
+            or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in value)):
+        raise TaskError(f"{path}: field '{where}' must be a list of numbers")
+    joints = [j.name for j in robot.joints]
+    if len(value) != robot.nq:
+        raise TaskError(f"{path}: field '{where}' needs {robot.nq} numbers (nq of the model, "
+                        f"joints {joints}), got {len(value)}")
+    q = tuple(float(x) for x in value)
+    lower, upper = robot.model.lowerPositionLimit, robot.model.upperPositionLimit
+    for i, x in enumerate(q):
+        if not math.isfinite(x):
+            raise TaskError(f"{path}: field '{where}[{i}]' must be finite, got {value[i]!r}")
+        if not lower[i] - 1e-9 <= x <= upper[i] + 1e-9:
+            raise TaskError(f"{path}: field '{where}[{i}]' = {x:g} is outside the joint "
+                            f"limits [{lower[i]:g}, {upper[i]:g}]")
+    return {"q_reference": q}
 
 
 def _safety(data: dict[str, Any], path: Path) -> dict[str, Any]:
@@ -375,6 +405,7 @@ def load_task(path: str | Path) -> Task:
         structure=structure,
         **saturation,
         **safety,
+        **_q_reference(robot_table, robot, path),
     )
 
 

@@ -213,3 +213,46 @@ def test_safety_residual_tolerance_is_read(tmp_path):
     path.write_text('name = "x"\n' + GOOD_ROBOT)
     assert load_task(path).residual_tolerance is None
     assert residual_tolerance(load_task(path)) == RESIDUAL_TOLERANCE
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    ("[0.0, -1.2]", r"'robot.q_reference' needs 6 numbers .*got 2"),
+    ('[0.0, -1.2, 1.5, -0.3, 1.57, "a"]', "'robot.q_reference' must be a list of numbers"),
+    ("[0.0, -1.2, 1.5, -0.3, 1.57, nan]", r"'robot.q_reference\[5\]' must be finite"),
+    ("[0.0, -1.2, 1.5, -0.3, 1.57, 7.0]", r"'robot.q_reference\[5\]' = 7 is outside the joint "
+                                          r"limits \[-6.28\d*, 6.28\d*\]"),
+    ("0.0", "'robot.q_reference' must be a list of numbers"),
+])
+def test_q_reference_errors_name_the_field(tmp_path, value, message):
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + GOOD_ROBOT + f"q_reference = {value}\n")
+    with pytest.raises(TaskError, match=message):
+        load_task(path)
+
+
+# A residual output of the task's coordinates function at robot.q_reference: the declared
+# configuration is on the surface or the environment (residuals measured 2.5e-7 to 5.8e-7: the
+# tasks' q carry 1.57 for pi/2; the residual tolerance is 1e-3).
+ON_MODEL = {"ur5_sphere": "surface_coordinates", "ur5_figure8": "surface_coordinates",
+            "ur5_crank": "environment_coordinates", "ur5_spring_plate": "environment_coordinates"}
+
+
+@pytest.mark.parametrize("name", ON_MODEL)
+def test_q_reference_is_on_the_tasks_model(name):
+    import numpy as np
+
+    from hybridgen.runtime.core.module import load
+
+    task = load_task(ROOT / "tasks" / f"{name}.toml")
+    assert task.q_reference is not None
+    fn = load(ROOT / "generated" / name)[ON_MODEL[name]]
+    args = {p.name: np.zeros(p.size) for p in fn.inputs}
+    args["q"] = np.array(task.q_reference)
+    if "A" in args:
+        args["A"] = np.ones(args["A"].size)
+    out = fn(**args)
+    assert fn.last_status == 0
+    assert out["residual"][0] < 1e-6
+    # q = 0 is far off it.
+    args["q"] = np.zeros(task.robot.nq)
+    assert fn(**args)["residual"][0] > 1e-2

@@ -28,7 +28,7 @@ WIDTH, HEIGHT = 640, 480
 # drawn with their collision meshes (1.2 MB pages; the visual ones are 19-29 MB).
 CASES = {
     "panda_rod": None,
-    "ur5_sphere": [0.0, -1.2, 1.5, -0.3, 1.57, 0.0],
+    "ur5_sphere": None,  # its robot.q_reference: the tool on the sphere at u = 0
     "hand_pen": None,
 }
 
@@ -89,8 +89,8 @@ def shots(tmp_path_factory) -> dict[str, tuple[list[str], dict[str, int]]]:
     pages = {}
     for name, q in CASES.items():
         task = load_task(ROOT / "tasks" / f"{name}.toml")
-        pages[name] = view.render(task, view.parse_configuration(q, task.robot.model),
-                                  "collision").html
+        pages[name] = view.render(task, view.parse_configuration(
+            q, task.robot.model, reference=task.q_reference), "collision").html
     empty = meshcat.Visualizer(window=view._SceneWindow()).static_html()
     pages["bad"] = empty.replace("</body>", "<script>no_such_function();</script></body>")
     paths = []

@@ -520,20 +520,22 @@ def _surface_demos(root: Path, out: Path) -> None:
     )
 
     plane_u = np.array([0.396548, 0.251272, 1.570796, -0.2, 2.741593])
+    # (task, trajectory, start offset in u, integrator start); each starts from the task's
+    # robot.q_reference (the peg's Cartesian robot declares none: q = 0)
     examples = {
-        "Example 1, peg in hole": ("cartesian3_peg", peg_trajectory, np.zeros(3),
+        "Example 1, peg in hole": ("cartesian3_peg", peg_trajectory,
                                    np.array([0.02]), np.array([0.1, -0.1])),
         "Example 2, sphere": ("ur5_sphere", sphere_trajectory,
-                              np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]),
                               np.array([0.05, -0.05, 0.05]), np.array([0.1, 0.05, -0.2])),
         "Example 3, figure 8": ("ur5_figure8", figure8_trajectory(plane_u),
-                                np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2]),
                                 np.array([0.01, -0.01, 0.02, 0.02, -0.02]), np.array([-0.2])),
     }
     k_p, k_v, k_f = 100.0, 20.0, 5.0
     logs = {}
-    for label, (name, trajectory, q_ref, offset, z0) in examples.items():
+    for label, (name, trajectory, offset, z0) in examples.items():
         task = load_task(root / "tasks" / f"{name}.toml")
+        q_ref = (np.zeros(task.robot.nq) if task.q_reference is None
+                 else np.array(task.q_reference))
         log = cole_scenario(load(root / "generated" / name), task, trajectory, q_ref, offset, z0,
                             k_p, k_v, k_f, duration=2.0)
         logs[label] = (log, k_p, k_v, k_f)

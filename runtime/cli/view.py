@@ -112,11 +112,14 @@ def default_configuration(model: pin.Model) -> np.ndarray:
     return q
 
 
-def parse_configuration(values: Sequence[float] | None, model: pin.Model, where: str = "--q"
-                        ) -> np.ndarray:
-    """q (nq) from ``values`` (None: ``default_configuration``), or ``ViewError`` naming
-    ``where`` for a wrong count or a non-finite value."""
+def parse_configuration(values: Sequence[float] | None, model: pin.Model, where: str = "--q",
+                        reference: Sequence[float] | None = None) -> np.ndarray:
+    """q (nq) from ``values``; None: the task's ``reference`` (robot.q_reference, already
+    validated) or, without one, ``default_configuration``. ``ViewError`` naming ``where`` for
+    a wrong count or a non-finite value."""
     if values is None:
+        if reference is not None:
+            return np.asarray(reference, dtype=float)
         return default_configuration(model)
     q = np.asarray(values, dtype=float)
     if q.shape != (model.nq,):
@@ -539,7 +542,8 @@ def add_parser(sub: Any) -> None:
     view.add_argument("task", help="task file (tasks/*.toml)")
     view.add_argument("--q", type=float, nargs="+", metavar="Q",
                       help="configuration, nq numbers in the model's joint order (default: "
-                           "the middle of each joint's limits)")
+                           "the task's robot.q_reference, else the middle of each joint's "
+                           "limits)")
     view.add_argument("--out", help="HTML file (default: <task name>.html)")
     view.add_argument("--geometry", choices=GEOMETRIES, default="visual",
                       help="the URDF's meshes to draw (default: visual; collision meshes make "
@@ -553,7 +557,7 @@ def main(args: argparse.Namespace) -> int:
 
     try:
         task = _load_task_file(args.task)
-        q = parse_configuration(args.q, task.robot.model)
+        q = parse_configuration(args.q, task.robot.model, reference=task.q_reference)
         out = Path(args.out) if args.out else Path(f"{task.name}.html")
         if out.is_dir():
             raise ViewError(f"--out {out}: a folder, not a file name")
