@@ -154,6 +154,8 @@ class ContactSpec:
     positions: np.ndarray | None = None
     normals: np.ndarray | None = None
     unilateral: bool = False
+    friction_metric: str = "none"
+    slip_speed: float = 1e-3
 
 
 # The [contact] table (docs/tasks.md is generated from it, derive/schema.py).
@@ -172,6 +174,13 @@ KEYS = {
                  "coordinates of normals/tangents: \"world\" or the operational frame's name"),
     "unilateral": Key("boolean", "", "true for vertices, else false",
                       "the contact only pushes: desired magnitudes alpha_d must be >= 0"),
+    "friction_metric": Key("string", "", '"none"',
+                           "tick_000_real's filter at Lambda_0o = 0 (vertices only): \"none\" "
+                           "W = 1, \"slip\" also removes friction along each vertex's slip "
+                           "(docs/real-contact.md, R3)"),
+    "slip_speed": Key("number > 0", "m/s", "0.001",
+                      "friction_metric = \"slip\": below this tangential speed a vertex's "
+                      "friction direction is blended out"),
 }
 
 
@@ -214,6 +223,18 @@ def parse_contact(table: Mapping[str, Any], operational_frame: str, where: str =
         raise ContactError(f"{where}.unilateral: N is the complement of the tangents, its "
                            "column signs are arbitrary: give 'normals' (the push directions) "
                            "for a unilateral contact")
+    metric = table.get("friction_metric", "none")
+    if metric not in ("none", "slip"):
+        raise ContactError(f"{where}.friction_metric: 'none' or 'slip' expected, got {metric!r}")
+    if metric != "none" and kind != "vertices":
+        raise ContactError(f"{where}.friction_metric: needs 'vertices' (the friction wrenches "
+                           "act through the vertices)")
+    slip_speed = table.get("slip_speed", 1e-3)
+    if isinstance(slip_speed, bool) or not isinstance(slip_speed, int | float) \
+            or not 0 < slip_speed < float("inf"):
+        raise ContactError(f"{where}.slip_speed: a number > 0 expected, got {slip_speed!r}")
+    if "slip_speed" in table and metric != "slip":
+        raise ContactError(f"{where}.slip_speed: only meaningful with friction_metric = 'slip'")
     if kind == "rank":
         r = table["rank"]
         if not isinstance(r, int) or isinstance(r, bool) or not 1 <= r <= 5:
@@ -238,7 +259,8 @@ def parse_contact(table: Mapping[str, Any], operational_frame: str, where: str =
         N0 = np.column_stack([unit_force(p, n) for p, n in zip(P, Nn, strict=True)])
         check_contact(N0, where=f"{where}.vertices")
         return ContactSpec("vertices", len(entries), positions=P, normals=Nn,
-                           unilateral=unilateral)
+                           unilateral=unilateral, friction_metric=metric,
+                           slip_speed=float(slip_speed))
     vectors = _matrix(table[kind], 6, f"{where}.{kind}").T
     if kind == "normals":
         check_contact(vectors, where=f"{where}.normals")

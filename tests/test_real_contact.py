@@ -12,6 +12,7 @@ import pinocchio as pin
 import pytest
 import sympy as sp
 
+from hybridgen.derive.contact import ContactError, parse_contact
 from hybridgen.derive.proofs import real_contact as proof
 from hybridgen.derive.proofs.closed_loop import vanishes_on
 from hybridgen.derive.task import load_task
@@ -214,6 +215,28 @@ def test_friction_closed_loop_proof(r):
     assert result == {"(R3a)": True, "(R3b)": True, "(25) without f_t": False}
 
 
+@pytest.mark.parametrize("r, m", [(1, 2), (2, 2), (2, 4), (3, 3)])
+def test_friction_metric_proof(r, m):
+    """(R3c) for generic N (6 x r) and F (6 x m), r + m <= 6: W = X X^T + (1 - X X^+) is SPD,
+    N^T W^-1 F = 0 and its filter is the N part of the least-squares fit on X = [N F]; W = 1
+    does not ignore F. r + m > 6 is refused."""
+    result = vanishes_on(*proof.friction_metric(r, m), points=2)
+    assert result == {"(R3c) N^T W^-1 F": True, "(R3c) least squares": True, "W SPD": True,
+                      "W = 1 ignores F": False}
+    with pytest.raises(ValueError, match="r \\+ m = 7"):
+        proof.friction_metric(r, 7 - r)
+
+
+def test_vertex_friction_rank_proof():
+    """(R3d): two vertices with two friction tangents each give a singular [N F] for every
+    geometry; one tangent each along a common slip gives rank 4, and rank 3 when the slip is
+    along the axis p_1 - p_2."""
+    assert vanishes_on(*proof.vertex_friction_rank("two"), points=3) == {
+        "(R3d) det [N F]": True}
+    assert vanishes_on(*proof.vertex_friction_rank("slip"), points=3) == {
+        "rank 4": True, "axial slip": True}
+
+
 def test_compliant_force_loop_needs_damping():
     """The compliant loop's polynomial is s^3 + phi (d + (1 + k_p) b_e) s^2 + phi ((1 + k_p)
     k_e + k + k_i b_e) s + phi k_i k_e; without any damping (d = b_e = 0) its second Hurwitz
@@ -272,3 +295,165 @@ def test_lambda_0_output_and_n_shape(panda_plane):
             if p["name"] == "N"] == [[6, 1]]
     q = np.zeros(push.manifest["robot"]["nq"])
     assert push["contact"](q=q, q_dot=np.zeros(q.size), v_e=np.zeros(6))["N"].shape == (6, 1)
+
+
+# --- the friction metric at the rod's vertices (panda_rod, [contact] friction_metric = "slip")
+
+
+@pytest.fixture(scope="module")
+def panda_rod():
+    return load_task(ROOT / "tasks" / "panda_rod.toml"), load(ROOT / "generated" / "panda_rod")
+
+
+def _rod_inputs(rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """Valid tick_000_real inputs for panda_rod (r = 2): no held object, no environment
+    motion or compliance, unit metrics, k_t = 1."""
+    x = _inputs(rng)
+    x.update(q=PANDA_READY + 0.2 * rng.standard_normal(7), Lambda_0o=np.zeros((6, 6)),
+             Phi_e=np.zeros((6, 6)), b_e=np.zeros(6), v_e=np.zeros(6), A=np.eye(6),
+             B=np.eye(6), tau_0=np.zeros(7), alpha_d=rng.uniform(1.0, 10.0, 2),
+             z=0.1 * rng.standard_normal(2), k_p=rng.uniform(-0.5, 0.5, 2),
+             k_i=rng.uniform(0.0, 10.0, 2), d_f=np.zeros(2), k_f=np.zeros(2),
+             z_max=np.full(2, 1e300), k_t=np.ones(1), held=np.ones(2))
+    return x
+
+
+def _slip_wrenches(task, q, theta):
+    """F (6 x r): the unit friction wrench [t_i; a_i x t_i] of each vertex along its slip
+    t_i = v_t,i / |v_t,i| (Pinocchio's frame rotation, numpy), and the slip speeds."""
+    model = task.robot.model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q)
+    R_o = data.oMf[task.robot.frame_id].rotation
+    cols, speeds = [], []
+    for p, n in zip(task.contact.positions, task.contact.normals, strict=True):
+        a = R_o @ p
+        v = theta[:3] + np.cross(theta[3:], a)
+        v_t = v - n * (n @ v)
+        t = v_t / np.linalg.norm(v_t)
+        cols.append(np.concatenate([t, np.cross(a, t)]))
+        speeds.append(np.linalg.norm(v_t))
+    return np.column_stack(cols), np.array(speeds)
+
+
+def _sliding_state(task, module, rng):
+    """Inputs with the rod's ends slipping at 5-50 cm/s (q_dot random), the vertices'
+    friction f_fr = F phi (phi in [1, 3] N, along each end's slip, the direction Coulomb
+    friction takes) and f_meas = N alpha_0 + f_fr."""
+    x = _rod_inputs(rng)
+    x["q_dot"] = 0.3 * rng.standard_normal(7)
+    c = module["contact"](q=x["q"], q_dot=x["q_dot"], v_e=x["v_e"])
+    F, speeds = _slip_wrenches(task, x["q"], c["theta"])
+    assert np.all(speeds > 10 * task.contact.slip_speed), speeds
+    f_fr = F @ rng.uniform(1.0, 3.0, 2)
+    alpha_0 = rng.uniform(5.0, 10.0, 2)
+    x["f_meas"] = c["N"] @ alpha_0 + f_fr
+    return x, c["N"], F, f_fr, alpha_0
+
+
+@pytest.mark.parametrize("table, field", [
+    ({"normals": [[0, 0, 1, 0, 0, 0]], "friction_metric": "slip"}, "friction_metric"),
+    ({"vertices": [{"position": [0, 0, 0], "normal": [0, 0, 1]}], "friction_metric": "all"},
+     "friction_metric"),
+    ({"vertices": [{"position": [0, 0, 0], "normal": [0, 0, 1]}], "friction_metric": "slip",
+      "slip_speed": 0.0}, "slip_speed"),
+    ({"vertices": [{"position": [0, 0, 0], "normal": [0, 0, 1]}], "slip_speed": 1e-3},
+     "slip_speed"),
+])
+def test_friction_metric_keys_are_checked(table, field):
+    """[contact] friction_metric: "none" or "slip", vertices only; slip_speed > 0 and only
+    with "slip": a ContactError naming the field."""
+    with pytest.raises(ContactError, match=f"contact.{field}"):
+        parse_contact(table, "tool")
+
+
+def test_slip_metric_against_numpy(panda_rod):
+    """The metric of (R3c) on the rod (8 seeded sliding states): X = [N F] has full column
+    rank 4 = r + m, W = X X^T + (1 - X X^+) is SPD with N^T W^-1 F = 0 (numpy, to 1e-12), and
+    the generated alpha_meas at Lambda_0o = 0 is that filter's: alpha_0 exactly (1e-9
+    relative) from f_meas = N alpha_0 + F phi, and f_t = k_t F phi; Lambda_0o = 1 (W = 1,
+    the default) reads (N^T N)^-1 N^T F phi more. At rest (q_dot = 0) the metric is W = 1's."""
+    task, module = panda_rod
+    rng = np.random.default_rng(6)
+    fn = module["tick_000_real"]
+    for _ in range(8):
+        x, N, F, f_fr, alpha_0 = _sliding_state(task, module, rng)
+        X = np.column_stack([N, F])
+        assert np.linalg.matrix_rank(X) == 4
+        W = X @ X.T + np.eye(6) - X @ np.linalg.pinv(X)
+        assert np.all(np.linalg.eigvalsh(W) > 0)
+        assert np.abs(N.T @ np.linalg.solve(W, F)).max() < 1e-12
+        out = fn(**x)
+        assert rel_err(out["alpha_meas"], alpha_0) < 1e-9
+        assert rel_err(out["alpha_meas"], np.linalg.solve(
+            N.T @ np.linalg.solve(W, N), N.T @ np.linalg.solve(W, x["f_meas"]))) < 1e-9
+        assert rel_err(out["f_t"], f_fr) < 1e-9
+        unit = fn(**{**x, "Lambda_0o": np.eye(6)})
+        leak = np.linalg.solve(N.T @ N, N.T @ f_fr)
+        assert rel_err(unit["alpha_meas"], alpha_0 + leak) < 1e-9
+    rest = {**x, "q_dot": np.zeros(7)}
+    assert rel_err(fn(**rest)["alpha_meas"], fn(**{**rest, "Lambda_0o": np.eye(6)})[
+        "alpha_meas"]) < 1e-12
+
+
+def test_slip_metric_refuses_axial_slip(panda_rod):
+    """The rod sliding along its own axis u (theta = [0.01 u; 0], u = a_1 - a_2): both ends'
+    friction planes span(N_i, F_i) hold the axial force, [N F] has rank 3 < 4 (derive/proofs
+    (R3d)) and the tick returns SINGULAR (the axial friction cannot be told from a normal
+    force); 10 degrees off the axis it is accepted."""
+    task, module = panda_rod
+    x = _rod_inputs(np.random.default_rng(7))
+    model = task.robot.model
+    data = model.createData()
+    pin.computeJointJacobians(model, data, x["q"])
+    pin.framesForwardKinematics(model, data, x["q"])
+    R_o = data.oMf[task.robot.frame_id].rotation
+    J = pin.getFrameJacobian(model, data, task.robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    u = R_o @ (task.contact.positions[0] - task.contact.positions[1])
+    u /= np.linalg.norm(u)
+    side = np.cross(u, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    for angle, singular in ((0.0, True), (np.radians(10.0), False)):
+        d = np.cos(angle) * u + np.sin(angle) * side
+        x["q_dot"] = np.linalg.pinv(J) @ np.concatenate([0.01 * d, np.zeros(3)])
+        if singular:
+            with pytest.raises(StatusError, match="SINGULAR"):
+                module["tick_000_real"](**x)
+        else:
+            module["tick_000_real"](**x)
+
+
+def test_friction_at_the_rods_vertices_on_pinocchio(panda_rod):
+    """The frictional plant M q_ddot + h = tau - J^T (N alpha + f_fr), N^T (J q_ddot + J_dot
+    q_dot - T_dot_beta) = 0 with Coulomb friction f_fr = F phi at the rod's two ends along
+    their slip (Pinocchio numerics, 8 seeded states), under tick_000_real's tau, k_t = 1. With
+    the slip metric (Lambda_0o = 0): N alpha = f_c_cmd - f_c_ff (R3a with f_t = f_fr) and
+    thetadot' = thetadot'_comm - Lambda_0^-1 Omega_f_bar(Lambda_0) f_fr (R3b), to 1e-8
+    relative. With W = 1 (Lambda_0o = 1, the default filter) the force error is the predicted
+    leak -N (N^T N)^-1 N^T f_fr, to 1e-8 relative (more than 0.1 N per N of friction)."""
+    task, module = panda_rod
+    rng = np.random.default_rng(8)
+    r = 2
+    worst_leak = 0.0
+    for _ in range(8):
+        x, N, _, f_fr, _ = _sliding_state(task, module, rng)
+        M, h, J, Jdqd = _pinocchio(task, x["q"], x["q_dot"])
+        Lam_inv = J @ np.linalg.solve(M, J.T)
+        errors = {}
+        for name, L0o in (("slip", np.zeros((6, 6))), ("W = 1", np.eye(6))):
+            out = module["tick_000_real"](**{**x, "Lambda_0o": L0o})
+            KKT = np.block([[M, J.T @ N], [N.T @ J, np.zeros((r, r))]])
+            rhs = np.concatenate([out["tau_unsaturated"] - h - J.T @ f_fr,
+                                  N.T @ (out["T_dot_beta"] - Jdqd)])
+            sol = np.linalg.solve(KKT, rhs)
+            theta_dot_prime = J @ sol[:7] + Jdqd - out["T_dot_beta"]
+            Ofb = np.eye(6) - _omega_f(N, Lam_inv)
+            motion = out["theta_dot_prime_cmd"] - Lam_inv @ Ofb @ f_fr
+            assert rel_err(theta_dot_prime, motion) < 1e-8, name
+            errors[name] = N @ sol[7:] - (out["f_c_cmd"] - out["f_c_ff"])
+        assert np.linalg.norm(errors["slip"]) < 1e-8 * np.linalg.norm(x["f_meas"])
+        leak = -N @ np.linalg.solve(N.T @ N, N.T @ f_fr)
+        assert rel_err(errors["W = 1"], leak) < 1e-8
+        worst_leak = max(worst_leak, np.linalg.norm(leak[:3]) / np.linalg.norm(f_fr[:3]))
+        assert np.linalg.norm(leak) > 0.1 * np.linalg.norm(f_fr[:3])
+    print(f"W = 1 leak: up to {worst_leak:.2f} N per N of friction")

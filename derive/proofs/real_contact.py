@@ -8,6 +8,18 @@
       (R3b)  thetadot' = Omega_m(B) thetadot'_u - Lambda_rel^-1 Omega_f_bar(Lambda_rel) f_fr,
   so f_t = f_fr restores (25) exactly and the motion does not depend on f_t; with f_t = 0
   the friction's projection Omega_f(Lambda_rel) f_fr lands on the force-controlled directions.
+- ``friction_metric(r, m)``: Fig. 5's filter alpha_meas = (N^T P N)^-1 N^T P f' (P = W^-1 SPD)
+  ignores a friction wrench F phi (F: 6 x m) for every phi iff N^T P F = 0. For X = [N F] of
+  full column rank r + m <= 6, W = X X^T + (1 - X X^+) is SPD with
+      (R3c)  N^T W^-1 F = 0,  (N^T W^-1 N)^-1 N^T W^-1 = [1_r 0] (X^T X)^-1 X^T,
+  the N part of the least-squares fit f' = N alpha + F phi; W = 1 misses it (N^T F != 0 for
+  friction away from o). Necessity (in words, docs/real-contact.md): v = N a = F b gives
+  v^T P v = a^T N^T P F b = 0, so range N and range F meet only in 0, and r + rank F <= 6.
+- ``vertex_friction_rank(tangents)``: two vertex contacts (p_i, n_i), the friction wrenches
+  [t; p_i x t]: with two tangents per vertex [N F] (6 x 6) is singular for every geometry
+  (the force along p_1 - p_2 acts through both vertices): (R3d) det = 0; with one tangent per
+  vertex along its slip it has rank 4 except when the slip is the projection of the axis
+  p_1 - p_2 on both faces (the rod sliding along itself), where it has rank 3.
 - ``compliant_force_loop()``: one force-controlled direction on a compliant contact (spring
   k_e, damper b_e: alpha = k_e x + b_e x_dot, x the penetration along N_i), the robot along
   it x_ddot = phi (alpha_cmd - alpha) (phi = N_i^T Lambda_rel^-1 N_i, the decoupled law's
@@ -91,6 +103,65 @@ def friction_closed_loop(r: int) -> tuple[Build, list[sp.Expr]]:
     return build, variables
 
 
+def _wrench(p: sp.Matrix, f: sp.Matrix) -> sp.Matrix:
+    """[f; p x f] (6): a force f through p, about o."""
+    return sp.Matrix([*f, *p.cross(f)])
+
+
+def friction_metric(r: int, m: int) -> tuple[Build, list[sp.Expr]]:
+    """(build, variables) for ``closed_loop.vanishes_on``: N (6 x r), F (6 x m) generic,
+    r + m <= 6; residuals of (R3c) (module docstring), "W SPD" (0 iff the leading minors of
+    W are positive) and "W = 1 ignores F" (N^T F, which must not vanish)."""
+    if r + m > 6:
+        raise ValueError(f"r + m = {r + m} > 6: no metric ignores the friction (R3c)")
+    N = sp.Matrix(6, r, lambda i, j: sp.Symbol(f"N{i}{j}", real=True))
+    F = sp.Matrix(6, m, lambda i, j: sp.Symbol(f"F{i}{j}", real=True))
+    variables = [*N, *F]
+
+    def build(p: Point) -> dict[str, sp.Matrix]:
+        Nv, Fv = N.applyfunc(lambda e: evaluate(e, p)), F.applyfunc(lambda e: evaluate(e, p))
+        X = Nv.row_join(Fv)
+        G_inv = (X.T * X).inv()
+        W = X * X.T + sp.eye(6) - X * G_inv * X.T
+        P = W.inv()
+        filt = (Nv.T * P * Nv).inv() * Nv.T * P
+        spd = all(W[:k, :k].det() > 0 for k in range(1, 7))
+        return {"(R3c) N^T W^-1 F": Nv.T * P * Fv,
+                "(R3c) least squares": filt - (G_inv * X.T)[:r, :],
+                "W SPD": sp.Matrix([0 if spd else 1]),
+                "W = 1 ignores F": Nv.T * Fv}
+
+    return build, variables
+
+
+def vertex_friction_rank(tangents: str) -> tuple[Build, list[sp.Expr]]:
+    """(build, variables): two vertices p_i with normals n_i (generic), X = [N F]; tangents =
+    "two": F_i = [t; p_i x t] for t = n_i x e, n_i x (n_i x e) (e generic), residual (R3d)
+    det X; "slip": one tangent per vertex, t_i = (1 - n_i n_i^T / |n_i|^2) s (s a generic
+    slip velocity of both ends, a translation), residual "rank 4" (0 iff rank X = 4) and
+    "axial slip": s = p_1 - p_2, rank X - 3 (0 iff rank 3)."""
+    p1, p2, n1, n2, e, s = (_vector(n, 3) for n in ("p1_", "p2_", "n1_", "n2_", "e_", "s_"))
+    variables = [*p1, *p2, *n1, *n2, *e, *s]
+
+    def build(pt: Point) -> dict[str, sp.Matrix]:
+        P1, P2, N1, N2, E, S = (v.applyfunc(lambda x: evaluate(x, pt))
+                                for v in (p1, p2, n1, n2, e, s))
+        N = _wrench(P1, N1).row_join(_wrench(P2, N2))
+
+        def slip(p: sp.Matrix, n: sp.Matrix, v: sp.Matrix) -> sp.Matrix:
+            return _wrench(p, v - n * n.dot(v) / n.dot(n))
+
+        if tangents == "two":
+            cols = [_wrench(P, Nn.cross(E)) for P, Nn in ((P1, N1), (P2, N2))]
+            cols += [_wrench(P, Nn.cross(Nn.cross(E))) for P, Nn in ((P1, N1), (P2, N2))]
+            return {"(R3d) det [N F]": sp.Matrix([N.row_join(sp.Matrix.hstack(*cols)).det()])}
+        X = N.row_join(slip(P1, N1, S)).row_join(slip(P2, N2, S))
+        axial = N.row_join(slip(P1, N1, P1 - P2)).row_join(slip(P2, N2, P1 - P2))
+        return {"rank 4": sp.Matrix([X.rank() - 4]), "axial slip": sp.Matrix([axial.rank() - 3])}
+
+    return build, variables
+
+
 def compliant_force_loop() -> tuple[sp.Expr, list[sp.Expr]]:
     """(characteristic polynomial in s, Hurwitz conditions) of the module docstring's
     compliant loop, the polynomial derived from the loop's equations (not stated)."""
@@ -123,5 +194,5 @@ def sampled_damping() -> tuple[sp.Matrix, sp.Expr, list[sp.Expr]]:
     return A, poly, schur_conditions(poly, zs)
 
 
-__all__ = ["b_e", "compliant_force_loop", "d", "dt", "friction_closed_loop", "k", "k_e",
-           "k_i", "k_p", "phi", "sampled_damping"]
+__all__ = ["b_e", "compliant_force_loop", "d", "dt", "friction_closed_loop", "friction_metric",
+           "k", "k_e", "k_i", "k_p", "phi", "sampled_damping", "vertex_friction_rank"]

@@ -20,6 +20,13 @@ is ``tick_000`` (contact -> force_loop, Fig. 5 -> decoupled_control, (21)) as it
   contact force (f_c = N alpha, N alpha = Omega_f(A) f_c_u + Omega_f(Lambda_rel) (f_t - f_fr)
   for a tangential wrench f_fr at the contact) is cancelled, and the motion is unchanged.
 
+Filter with no held object (Lambda_0o = 0): W = 1 (``general_contact.force_filter``), or with
+``[contact] friction_metric = "slip"`` (vertex contacts) the metric whose filter also ignores
+the friction at the vertices (``slip_friction_filter``, derive/proofs/real_contact.py (R3c)):
+alpha_meas is the N part of the least-squares fit f_meas = N alpha + F phi, F the friction
+wrench of each vertex along its slip; a rank-deficient [N F] gives STATUS_SINGULAR through
+``pivot_ratio``.
+
 Gains: d_f, k_f, z_max nonnegative (contract checks); k_t, held in [0, 1]; the condition
 ``stability`` is Fig. 5's (``force_loop_stability``) and the sampled damping and stiffness
 (derive/proofs/real_contact.py): dt rho(D^1/2 Phi D^1/2) < 2 (bounded by Gershgorin's row
@@ -32,6 +39,7 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from ..contact import ContactSpec
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
@@ -90,6 +98,36 @@ def sampled_pd_condition(Phi: cs.SX, d_f: cs.SX, k_f: cs.SX, dt: cs.SX) -> cs.SX
     return cs.mmin(cs.vertcat(*terms))
 
 
+def slip_friction_filter(spec: ContactSpec, R: cs.SX, N: cs.SX, theta: cs.SX, f_meas: cs.SX
+                         ) -> tuple[cs.SX, cs.SX]:
+    """(alpha_meas, pivot_ratio): the filter N alpha_meas = Omega_f(W_F) f_meas with
+    N^T W_F^-1 F = 0 (derive/proofs/real_contact.py, (R3c)), computed as the N part of
+    [alpha; phi] = (X^T X + D)^-1 X^T f_meas, X = [N F] (6 x 2r).
+
+    F_i = [g_i; a_i x g_i] (6), a_i = R p_i the vertex (world axes, from o), g_i =
+    v_t,i / max(v_s, |v_t,i|) (3, |g_i| <= 1), v_t,i = (1 - n_i n_i^T)(v + w x a_i) the
+    vertex's slip velocity on its face (theta = [v; w], m/s), v_s = ``slip_speed``: Coulomb
+    friction at vertex i lies along its slip. D = diag(0_r, 1 - |g_i|^2): a vertex slipping
+    faster than v_s has D_ii = 0 (the exact filter, X^T X's N rows are those of W_F^-1), one
+    at rest has F_i = 0 and phi_i = 0 (W = 1's filter for that vertex)."""
+    if spec.positions is None or spec.normals is None:
+        raise ValueError("friction_metric = 'slip' needs the vertices' positions and normals")
+    v, w = theta[0:3], theta[3:6]
+    cols, blend = [], []
+    for p, n in zip(spec.positions, spec.normals, strict=True):
+        a = cs.mtimes(R, cs.DM(p))
+        n_sx = cs.DM(n)
+        v_i = v + cs.cross(w, a)
+        v_t = v_i - n_sx * cs.dot(n_sx, v_i)
+        g = v_t / cs.fmax(spec.slip_speed, cs.norm_2(v_t))
+        cols.append(cs.vertcat(g, cs.cross(a, g)))
+        blend.append(1 - cs.dot(g, g))
+    r = N.shape[1]
+    X = cs.horzcat(N, *cols)
+    K = Cholesky(cs.mtimes(X.T, X) + cs.diag(cs.vertcat(cs.SX.zeros(r), *blend)))
+    return K.solve(cs.mtimes(X.T, f_meas))[0:r], K.pivot_ratio
+
+
 def build_tick_000_real(task: Task) -> Derived:
     """tick_000_real(the inputs of tick_000, e_x, d_f, k_f, z_max, k_t, held) -> (the outputs
     of tick_000, f_t, f_c_ff, w, Lambda_0): the module docstring's law; f_c_ff =
@@ -106,6 +144,13 @@ def build_tick_000_real(task: Task) -> Derived:
     c = gc.contact_stage(task, sym, q, q_dot, v_e)
     N = c.N
     alpha_meas, filter_ratio = gc.force_filter(N, L0o, f_meas)
+    spec = task.contact
+    if spec is not None and spec.friction_metric == "slip":
+        empty = cs.mmax(cs.fabs(cs.vec(L0o))) == 0
+        alpha_f, ratio_f = slip_friction_filter(spec, sym.frame_placement().R, N, c.theta,
+                                                f_meas)
+        alpha_meas = cs.if_else(empty, alpha_f, alpha_meas)
+        filter_ratio = cs.if_else(empty, ratio_f, filter_ratio)
     e = alpha_d - alpha_meas
     z_next = cs.fmin(cs.fmax(z + dt * (held * e), -z_max), z_max)
     w = cs.mtimes(N.T, c.theta)
