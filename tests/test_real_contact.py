@@ -457,3 +457,25 @@ def test_friction_at_the_rods_vertices_on_pinocchio(panda_rod):
         worst_leak = max(worst_leak, np.linalg.norm(leak[:3]) / np.linalg.norm(f_fr[:3]))
         assert np.linalg.norm(leak) > 0.1 * np.linalg.norm(f_fr[:3])
     print(f"W = 1 leak: up to {worst_leak:.2f} N per N of friction")
+
+
+def test_rod_with_friction_on_mujoco(panda_rod):
+    """runtime/scenarios/mujoco_rod.py, short horizons: at mu = 0 the slip metric's tick holds
+    the true normal forces at both ends (MuJoCo's contact forces) within 0.05 N (20 ms means,
+    mean over 0.5-1.0 s; measured 0.005 N), as the W = 1 tick; at mu = 0.3 it runs 1 s of the
+    slide without a refusal (near-axial slips are accepted) and its true force error is
+    reported next to the W = 1 tick's (docs/real-contact.md, R3: MuJoCo's friction is not
+    along the slip, the metric reads no better there)."""
+    pytest.importorskip("mujoco")
+    from hybridgen.runtime.scenarios import mujoco_rod
+
+    task, module = panda_rod
+    f = {c: mujoco_rod.rod_real(module, task, c, 0.0, False, 1.0).figures
+         for c in ("generated_slip", "generated_unit")}
+    for c in f:
+        assert f[c]["true_force_error_mean"] < 0.05, (c, f[c])
+    slid = mujoco_rod.rod_real(module, task, "generated_slip", 0.3, False, 1.5).figures
+    assert slid["time"] == pytest.approx(1.5) and slid["refusals"] == 0, slid
+    assert np.isfinite(slid["true_force_error_mean"]), slid
+    with pytest.raises(ValueError, match="controller"):
+        mujoco_rod.rod_real(module, task, "real")
