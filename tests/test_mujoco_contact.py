@@ -31,7 +31,8 @@ def panda_plane():
 
 def _run(panda_plane, controller: str, scene: str) -> dict[str, float]:
     task, module = panda_plane
-    figures = mc.slide(module, task, controller, mc.SCENES[scene], scene, HORIZON).figures
+    figures = mc.slide(module, task, controller, mc.SCENES[scene], scene, HORIZON,
+                       plant_params=mc.SCENE_PLANT.get(scene)).figures
     assert all(np.isfinite(v) for k, v in figures.items() if k != "tip_1deg_at"), figures
     return figures
 
@@ -131,19 +132,22 @@ def test_friction_lands_on_the_force_controlled_tilts(panda_plane):
 
 
 @pytest.mark.parametrize("scene, force_margin", [("mu=0.3", 1.0),
-                                                 ("mu=0.3, stiff contact", 1.3),
-                                                 ("mu=1 (MuJoCo's default)", 1.0)])
+                                                 ("mu=0.3, stiff contact", 1.05),
+                                                 ("mu=1 (MuJoCo's default)", 1.0),
+                                                 ("mu=0.3, menagerie Panda parameters", 1.0)])
 def test_real_contact_tick_keeps_the_tool_flat(panda_plane, scene, force_margin):
-    """tick_000_real (damping and stiffness on the tilts, friction compensation, no held
-    object) in the scenes where the paper's law tips within 0.1 s: the whole horizon slid,
-    the tilt below 0.2 degrees (measured <= 0.02), the mean path error no worse than the
+    """tick_000_real (normal damping K_V m_n, damping and stiffness on the tilts, friction
+    compensation, no held object) in the scenes where the paper's law tips within 0.1 s, and
+    on the Menagerie Panda's joint armature and damping (a model mismatch): the whole horizon
+    slid, the tilt below 0.2 degrees (measured <= 0.03), the mean path error no worse than the
     better of the OSC and impedance baselines in the same run and the 20 ms-mean force error
-    no worse than force_margin times theirs (measured: mu = 0.3 0.58 N, 0.61 mm against the
-    impedance's 0.61 N, 1.15 mm; mu = 1 1.04 N, 1.93 mm against the OSC's 1.58 N and the
-    impedance's 2.91 mm). On the stiff contact, whose force error is
-    MuJoCo's bounce (79 % of the ticks without a contact point), the first 0.8 s of the line
-    give 2.79 N against the OSC's 2.18 N (2.61 N before the touchdown mode; the full slide
-    2.20 against 2.19 N: docs/real-contact.md), hence 1.3 there."""
+    no worse than force_margin times theirs (measured over this horizon: mu = 0.3 0.556 N,
+    0.61 mm against the impedance's 0.611 N, 1.15 mm; mu = 1 1.41 N, 1.95 mm against the
+    OSC's 1.58 N and the impedance's 2.91 mm; the Menagerie's 0.60 N, 0.82 mm against the
+    impedance's 0.72 N, 1.49 mm). On the stiff contact, whose force error is the pad's
+    friction-driven hop (79 % of the ticks without a contact point, every controller), this
+    horizon gives 2.185 against the OSC's 2.178 N (the full slide 1.85 against 2.19 N:
+    docs/real-contact.md), hence 1.05 there."""
     real = _run(panda_plane, "real", scene)
     baselines = [_run(panda_plane, c, scene) for c in ("osc", "impedance")]
     assert real["slide_time"] == pytest.approx(0.8, abs=2e-3) and real["refusals"] == 0, real
@@ -169,17 +173,48 @@ def test_contact_loss_is_handed_over(panda_plane):
     loss (R4), hands the pad to the approach law (2 cm/s) with its integrator frozen and takes
     the contact back: the largest force after the drop is under half the paper's law's
     (measured 23.6 N against 85.3 N, which also winds its integrator up to 0.67 N s and
-    tips), |z| stays within z_max, and the tool stays flat."""
+    tips), |z| stays within z_max, and the tool stays flat. The guarded re-approach (R5: at
+    v_touch from where the contact was lost, the desired force ramped again from 0) re-touches
+    with a peak (largest force in the 20 ms from the re-touch) below the OSC's (measured
+    13.1 N against 38.7 N; 22.0 N when the re-approach ran at DESCENT and resumed at 10 N)."""
     task, module = panda_plane
     runs = {c: mc.slide(module, task, c, mc.SCENES["mu=0.3"], "mu=0.3", HORIZON, mc.DROP)
-            for c in ("real", "generated")}
+            for c in ("real", "generated", "osc")}
     real, paper = runs["real"].figures, runs["generated"].figures
+    assert real["drop_retouch_peak"] < runs["osc"].figures["drop_retouch_peak"], (
+        real, runs["osc"].figures)
     assert real["losses"] == 1 and np.isfinite(real["drop_recovery"]), real
     assert real["drop_peak_force"] < 0.5 * paper["drop_peak_force"], (real, paper)
     assert real["drop_z_peak"] <= mc.REAL_Z_MAX[0] and real["drop_z_peak"] < paper[
         "drop_z_peak"], (real, paper)
     assert np.degrees(real["tilt_max"]) < 0.2 and real["slide_time"] == pytest.approx(
         0.8, abs=2e-3), real
+
+
+def test_a_bounce_is_not_a_loss(panda_plane):
+    """mu = 1 on the stiff contact: the flat pad hops (friction-driven, ~0.15 mm, every ~20 ms;
+    docs/real-contact.md, R4), moving away from the table while its force is gone, which no
+    loss explains: the signed rule (drift beyond the surface, not |drift|) hands over 0 times
+    (the |drift| rule: 25) and the tilt stays below 0.2 degrees (measured 0.03)."""
+    f = _run(panda_plane, "real", "mu=1, stiff contact")
+    assert f["losses"] == 0 and np.degrees(f["tilt_max"]) < 0.2, f
+
+
+def test_menagerie_parameters_override_the_plants_joints(panda_plane):
+    """plant_params="menagerie" sets every arm joint's armature to 0.1 kg m^2 and damping to
+    1 N m s/rad in the compiled MuJoCo model (the fingers, locked, and the URDF's inertials
+    untouched), so M differs from the controllers' model by the armature on its diagonal
+    (to 1e-12); an unknown name is refused naming the field."""
+    task, _ = panda_plane
+    plain = mc.plant_for(task, None)
+    menagerie = mc.plant_for(task, None, plant_params="menagerie")
+    dofs = [menagerie.mj.joint(f"panda_joint{i}").dofadr[0] for i in range(1, 8)]
+    assert np.all(menagerie.mj.dof_armature[dofs] == 0.1)
+    assert np.all(menagerie.mj.dof_damping[dofs] == 1.0)
+    assert np.array_equal(menagerie.mj.body_mass, plain.mj.body_mass)
+    assert np.abs(menagerie.mass_matrix() - plain.mass_matrix() - 0.1 * np.eye(7)).max() < 1e-12
+    with pytest.raises(ValueError, match="plant_params"):
+        mc.plant_for(task, None, plant_params="menagery")
 
 
 def test_plot_runs_writes_a_labelled_figure(panda_plane, tmp_path):

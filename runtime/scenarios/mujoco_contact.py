@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 import pinocchio as pin
 
@@ -76,20 +77,35 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # with its normal force; full stiffness at touchdown turned a sagging payload's 0.03 degrees
 # into a 10.8 N spike), integrator bounds (10 N and 0.5 N m of integral action at k_i = 5),
 # the whole measured tangential wrench compensated, no held object (Lambda_0o = 0).
-REAL_D = np.array([50.0, 40.0, 40.0])  # N s/m, N m s/rad, N m s/rad
+# The normal column's damping is the OSC's, Lambda_nn k_v (R1, "The normal damping"):
+# d_n = K_V m_n, m_n = 1 / Phi_11 the effective mass along N's force column (Phi = N^T
+# Lambda_0^-1 N from the tick's own Lambda_0), so the normal velocity decays at K_V like the
+# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts keep REAL_D_TILT
+# (phi d dt = 1.2 at the start pose).
+REAL_D_TILT = 40.0  # N m s/rad
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
 REAL_K_T = 1.0
 # Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE the
-# displacement along the normal, integrated from w = n^T theta, is compared with the contact's
-# deflection at the desired force, c F_D; beyond it no elastic contact explains the missing
-# force and the contact is lost (held = 0) until the force exceeds TOUCH again. c: MuJoCo's
-# soft contact measured under 10 N (0.094 mm penetration at solref 0.02 s), its stiffness
-# scaling as 1 / solref[0]^2 (stiff: 100 times stiffer); LOSS_FLOOR is added to c F_D: the
-# pad bounces by up to 0.08 mm while sliding with friction (measured, both contacts), which
-# is not a loss.
+# displacement along the normal n (into the table), integrated from the measured pose, is
+# compared with the contact's deflection at the desired force, c F_D; a pad moved further
+# into the table than that without force means the surface is gone (held = 0) until the force
+# exceeds TOUCH again; moving away from it (a bounce, the friction-driven hop of the stiff
+# contact) is a separation, which no loss is needed to explain. c: MuJoCo's soft contact
+# measured under 10 N (0.094 mm penetration at solref 0.02 s), its stiffness scaling as
+# 1 / solref[0]^2 (stiff: 100 times stiffer); LOSS_FLOOR is added to c F_D (the pad's
+# travel back through the surface after a hop, <= 0.08 mm measured, is not a loss).
 LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
 COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
+
+
+def real_damping(N: np.ndarray, Lambda_0: np.ndarray) -> np.ndarray:
+    """d_f (3: N s/m, N m s/rad, N m s/rad) of ``real``: K_V m_n on N's force column, m_n =
+    1 / (N_1^T Lambda_0^-1 N_1) (kg), and REAL_D_TILT on the two tilts (docs/real-contact.md,
+    R1)."""
+    N_1 = N[:, 0]
+    return np.array([K_V / float(N_1 @ np.linalg.solve(Lambda_0, N_1)), REAL_D_TILT,
+                     REAL_D_TILT])
 
 
 # Touchdown mode (docs/real-contact.md, "Touchdown"): the impact force of a pad arriving at
@@ -110,11 +126,13 @@ def touchdown_speed(m_n: float, table: Table) -> float:
     return min(DESCENT, TOUCH_SHARE * F_D * table.solref[0] / (2 * m_n))
 
 
-def guarded_approach(s: float, v_touch: float) -> tuple[float, float]:
+def guarded_approach(s: float, v_touch: float, surface: float = GAP) -> tuple[float, float]:
     """The guarded approach's reference speed (m/s) and its rate (m/s^2) after s m of the
-    descent: DESCENT until GUARD above the expected surface (GAP), then v_touch + (DESCENT -
-    v_touch) d / GUARD, d = GAP - s, and v_touch beyond it."""
-    d = GAP - s
+    descent towards an expected surface ``surface`` m from its start (GAP: the first
+    touchdown; 0: the re-approach from where a contact was lost, R5): DESCENT until GUARD
+    above it, then v_touch + (DESCENT - v_touch) d / GUARD, d = surface - s, and v_touch
+    beyond it."""
+    d = surface - s
     if d >= GUARD:
         return DESCENT, 0.0
     if d <= 0:
@@ -136,7 +154,9 @@ SCENES = {
     "mu=0.3, stiff contact": Table(mu=0.3, stiff=True),
     "mu=1 (MuJoCo's default)": Table(mu=1.0),
     "mu=1, stiff contact": Table(mu=1.0, stiff=True),
+    "mu=0.3, menagerie Panda parameters": Table(mu=0.3),
 }
+SCENE_PLANT = {"mu=0.3, menagerie Panda parameters": "menagerie"}  # slide's plant_params
 
 
 def locked_joints(task: Task) -> dict[str, list[float]]:
@@ -159,10 +179,32 @@ def task_urdf(task: Task) -> Path:
         Path(task.path).parent / where
 
 
-def plant_for(task: Task, table: Table | None, q0: np.ndarray = Q0) -> MujocoPlant:
-    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0."""
-    return MujocoPlant(task_urdf(task), task.robot.model, task.robot.frame, locked_joints(task),
-                       table, q0, dt=DT, substeps=SUBSTEPS)
+# Plant parameters other than the URDF's (a model mismatch: the controllers keep the URDF's
+# model). "menagerie": MuJoCo Menagerie's Panda (google-deepmind/mujoco_menagerie,
+# franka_emika_panda/panda_nohand.xml, commit 9f1b308): its class "panda" gives every arm joint
+# armature 0.1 kg m^2 and damping 1 N m s/rad (no frictionloss); its links' masses, centres
+# of mass and full inertias are the URDF's to the digits given, so they need no override.
+PLANT_PARAMS: dict[str, dict[str, tuple[float, float]]] = {
+    "menagerie": {f"panda_joint{i}": (0.1, 1.0) for i in range(1, 8)},  # kg m^2, N m s/rad
+}
+
+
+def plant_for(task: Task, table: Table | None, q0: np.ndarray = Q0,
+              plant_params: str | None = None) -> MujocoPlant:
+    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0; with
+    ``plant_params`` (a key of PLANT_PARAMS) the named joints' armature and damping
+    overridden in the compiled model (and mj_forward run again)."""
+    plant = MujocoPlant(task_urdf(task), task.robot.model, task.robot.frame, locked_joints(task),
+                        table, q0, dt=DT, substeps=SUBSTEPS)
+    if plant_params is not None:
+        if plant_params not in PLANT_PARAMS:
+            raise ValueError(f"plant_params must be one of {tuple(PLANT_PARAMS)} or None, got "
+                             f"{plant_params!r}")
+        for name, (armature, damping) in PLANT_PARAMS[plant_params].items():
+            dof = plant.mj.joint(name).dofadr[0]
+            plant.mj.dof_armature[dof], plant.mj.dof_damping[dof] = armature, damping
+        mujoco.mj_forward(plant.mj, plant.data)  # M and the passive forces at q0 with them
+    return plant
 
 
 def _blend(t: float, length: float) -> tuple[float, float, float]:
@@ -265,7 +307,8 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
           scene: str = "", duration: float | None = None,
-          drop: tuple[float, float] | None = None, guard: bool | None = None) -> Run:
+          drop: tuple[float, float] | None = None, guard: bool | None = None,
+          plant_params: str | None = None) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
     (s) cuts the run short (counted as if the approach took GAP / DESCENT: the time a
     guarded approach takes beyond it is added, so guarded and unguarded runs of one
@@ -275,8 +318,10 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
 
     ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
     called (its integrator stays frozen) and the approach law takes the pad from where the
-    contact was lost towards the table at DESCENT, the path and the orientation held; at the
-    force TOUCH the tick resumes with held = 1.
+    contact was lost towards the table, the path and the orientation held, at the guarded
+    approach's speed with that point as the expected surface (v_touch; DESCENT without the
+    guard); at the force TOUCH the tick resumes with held = 1, z = 0 and the desired force
+    ramped again from 0 over RAMP (the first touchdown's transition, R5).
 
     ``guard`` (default: for ``real`` only) takes the first approach through the touchdown
     mode (docs/real-contact.md, "Touchdown"): the guarded approach (``guarded_approach``, the
@@ -284,7 +329,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     ramps from 0 (the approach's push at touchdown, 0.1 N measured) with z = 0."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-    plant = plant_for(task, dataclasses.replace(table, gap=GAP))
+    plant = plant_for(task, dataclasses.replace(table, gap=GAP), plant_params=plant_params)
     model = task.robot.model
     data = model.createData()
     R0, p0 = plant.placement()
@@ -303,7 +348,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     refusals = 0
     held, drift = True, 0.0  # the contact-loss rule's state (R4): held, m moved at low force
     deflection = compliance(table) * F_D + LOSS_FLOOR  # m: the loss threshold (R4)
-    p_prev, t_lost, p_lost = p0, 0.0, p0
+    t_ramp = 0.0  # s: the last (re)touchdown, where f_d's ramp starts
+    p_prev, s_lost, p_lost = p0, 0.0, p0  # s_lost: m the re-approach moved from p_lost
     dropped = drop is None
     losses = 0
     if guard is None:
@@ -311,6 +357,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     dyn0 = module["dynamics"](q=plant.state().q, q_dot=plant.state().v)
     m_n = 1.0 / float(n @ (dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))[:3, :3] @ n)
     v_touch = touchdown_speed(m_n, table) if guard else DESCENT
+    Lambda_0 = np.linalg.inv(dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))  # the tick's
     s_ref, v_ref, a_ref = 0.0, DESCENT, 0.0  # the approach reference along n: m, m/s, m/s^2
     steps = int(round(total / DT))
     f_meas = zeros6
@@ -325,6 +372,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         R, p = plant.placement()
         if "t" not in touchdown and f_n > TOUCH:
             touchdown.update(t=t, p=p.copy())
+            t_ramp = t
             late = max(0, k - int(round(GAP / DESCENT / DT))) if guard else 0
         if "t" in touchdown:
             t_c = float(touchdown["t"])  # type: ignore[arg-type]
@@ -336,7 +384,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             p_d = p_c + off
             v_d = np.concatenate([v_off, np.zeros(3)])
             a_d = np.concatenate([a_off, np.zeros(3)])
-            f_d = F_D * min((t - t_c) / RAMP, 1.0)
+            f_d = F_D * min((t - t_ramp) / RAMP, 1.0)
             phase = "press" if t_s < 0 else path.phase(t_s)
         else:
             p_d = p0 + n * s_ref
@@ -350,22 +398,25 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         if phase != "approach":
             if f_n < LOSS_FORCE:
                 drift += float(n @ (p - p_prev))
-                if held and abs(drift) > deflection:
-                    held, losses, t_lost, p_lost = False, losses + 1, t, p.copy()
+                if held and drift > deflection:
+                    held, losses, s_lost, p_lost = False, losses + 1, 0.0, p.copy()
             else:
                 drift = 0.0
-                held = held or f_n > TOUCH
+                if not held and f_n > TOUCH:  # re-touch: the first touchdown's transition (R5)
+                    held, t_ramp, z, f_d = True, t, np.zeros(r), 0.0
         if not dropped and phase != "approach" and t_s >= drop[0]:  # type: ignore[index]
             plant.mj.geom_pos[plant.table_geom] += n * drop[1]  # type: ignore[index]
             dropped = True
         if controller == "real" and phase != "approach" and not held:
             dyn = module["dynamics"](q=x.q, q_dot=x.v)
             theta = dyn["J"] @ x.v
-            p_m = p_d + n * (n @ (p_lost - p_d) + DESCENT * (t - t_lost))
-            v_m = v_d + np.concatenate([n * DESCENT, np.zeros(3)])
+            v_n, a_n = guarded_approach(s_lost, v_touch, 0.0) if guard else (DESCENT, 0.0)
+            p_m = p_d + n * (n @ (p_lost - p_d) + s_lost)
+            s_lost += DT * v_n
+            v_m = v_d + np.concatenate([n * v_n, np.zeros(3)])
             tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
-                       a_d + K_V * (v_m - theta) + K_P * np.concatenate([p_m - p, e[3:]]),
-                       zeros6, x.v)
+                       a_d + np.concatenate([n * a_n, np.zeros(3)]) + K_V * (v_m - theta)
+                       + K_P * np.concatenate([p_m - p, e[3:]]), zeros6, x.v)
         elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
@@ -375,10 +426,10 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                     alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
                     k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
                     Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
-                    tau_0=-TAU_0 * x.v, e_x=e, d_f=REAL_D, k_f=REAL_K * f_d / F_D,
-                    z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
+                    tau_0=-TAU_0 * x.v, e_x=e, d_f=real_damping(c["N"], Lambda_0),
+                    k_f=REAL_K * f_d / F_D, z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
                     held=np.full(r, float(held)))
-                z, tau = out["z_next"], out["tau"]
+                z, tau, Lambda_0 = out["z_next"], out["tau"], out["Lambda_0"]
             except StatusError as err:
                 tau, refusals = err.kept["tau_safe"], refusals + 1
         elif controller in ("generated", "real"):
@@ -442,8 +493,9 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
 def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
     """After a table drop ``t_drop`` s into the slide: the largest normal force (N), the time
     from the drop until the normal force's 20 ms mean, once below F_D / 2, is back above it
-    (s; NaN if never) and the largest |z| of the normal force's integrator (N s; the OSC's own
-    integrator is not logged: 0)."""
+    (s; NaN if never), the re-touch peak (the largest normal force in the WINDOW ticks from the
+    first one above TOUCH after that, N) and the largest |z| of the normal force's integrator
+    (N s; the OSC's own integrator is not logged: 0)."""
     t = log["t"]
     after = np.zeros(t.size, bool)
     start = np.flatnonzero(log["phase"] == "line")
@@ -455,7 +507,11 @@ def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
     back = np.flatnonzero(after & (f_mean > F_D / 2) & (np.arange(t.size) > (
         low[0] if low.size else t.size)))
     t_0 = t[after][0] if after.any() else float("nan")
+    touch = np.flatnonzero(after & (f_n > TOUCH) & (np.arange(t.size) > (
+        low[0] if low.size else t.size)))
     return {"drop_peak_force": float(f_n[after].max()) if after.any() else float("nan"),
+            "drop_retouch_peak": float(f_n[touch[0]:touch[0] + WINDOW].max())
+            if touch.size else float("nan"),
             "drop_recovery": float(t[back[0]] - t_0) if back.size else float("nan"),
             "drop_z_peak": float(np.abs(np.array(log["z"])[after, 0]).max())
             if after.any() else float("nan")}
@@ -501,7 +557,8 @@ def table(module: GeneratedModule, task: Task, scenes: dict[str, Table] | None =
     runs = []
     for scene, spec in (scenes or SCENES).items():
         for controller in controllers:
-            run = slide(module, task, controller, spec, scene)
+            run = slide(module, task, controller, spec, scene,
+                        plant_params=SCENE_PLANT.get(scene))
             runs.append(run)
             if progress is not None:
                 progress(run)
@@ -632,7 +689,8 @@ def drop_markdown(module: GeneratedModule, task: Task, scenes: tuple[str, ...] =
         cells = []
         for c in controllers:
             f = slide(module, task, c, SCENES[scene], scene, DROP_HORIZON, DROP).figures
-            cells.append(f"{f['drop_peak_force']:.1f} N, {f['drop_recovery']:.3f} s, "
+            cells.append(f"{f['drop_peak_force']:.1f} N, re-touch {f['drop_retouch_peak']:.1f} N, "
+                         f"{f['drop_recovery']:.3f} s, "
                          f"|z| {f['drop_z_peak']:.2f} N s, tilt "
                          f"{np.degrees(f['tilt_max']):.2f} deg, {f['slide_time']:.2f} s")
         lines.append(f"| {scene} | " + " | ".join(cells) + " |")
