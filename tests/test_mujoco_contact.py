@@ -160,7 +160,7 @@ def test_real_contact_tick_keeps_the_tool_flat(panda_plane, scene, force_margin)
 
 def test_real_contact_tick_frictionless_is_the_papers(panda_plane):
     """mu = 0: the real-contact tick holds 10 N like the paper's law (20 ms-mean error within
-    10 % + 1e-4 N of the generated controller's, measured 0.0044 against 0.0046 N over the
+    10 % + 1e-4 N of the generated controller's, measured 0.0014 against 0.0046 N over the
     horizon; 0.0012 N both over the full slide), path error < 0.1 mm, no contact loss."""
     real = _run(panda_plane, "real", "mu=0")
     paper = _run(panda_plane, "generated", "mu=0")
@@ -172,7 +172,7 @@ def test_contact_loss_is_handed_over(panda_plane):
     """mu = 0.3, the table dropped 3 mm 0.2 s into the slide: the real-contact tick detects one
     loss (R4), hands the pad to the approach law (2 cm/s) with its integrator frozen and takes
     the contact back: the largest force after the drop is under half the paper's law's
-    (measured 23.6 N against 85.3 N, which also winds its integrator up to 0.67 N s and
+    (measured 21.3 N against 85.3 N, which also winds its integrator up to 0.67 N s and
     tips), |z| stays within z_max, and the tool stays flat. The guarded re-approach (R5: at
     v_touch from where the contact was lost, the desired force ramped again from 0) re-touches
     with a peak (largest force in the 20 ms from the re-touch) below the OSC's (measured
@@ -247,10 +247,10 @@ def test_guarded_approach_slows_to_the_touchdown_speed():
 
 def test_touchdown_mode_overshoot_at_most_the_oscs(panda_plane):
     """Touchdown on the stiff contact (mu = 0.3, touchdown and press only): the real-contact
-    tick's touchdown mode (guarded approach, desired force ramped from the force read at
-    touchdown, bumpless integrator) overshoots 10 N by no more than the Khatib OSC does
-    (measured -0.15 N against +46.2 N), and its impact (largest force in the first 20 ms)
-    stays below F_D (measured 3.3 N against the OSC's 56.2 N)."""
+    tick's touchdown mode (guarded approach, desired force ramped from 0, z = 0) overshoots
+    10 N by no more than the Khatib OSC does (measured +0.03 N against +46.2 N), and its
+    impact (largest force in the first 20 ms) stays below F_D (measured 3.3 N against the
+    OSC's 56.2 N)."""
     task, module = panda_plane
     scene = "mu=0.3, stiff contact"
     real, osc = (mc.slide(module, task, c, mc.SCENES[scene], scene, mc.TOUCHDOWN_HORIZON).figures
