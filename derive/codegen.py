@@ -577,6 +577,8 @@ def generate(task: Task, out_dir: str | Path) -> Path:
             "tool": g.tool.tolist(), "mass": g.mass, "inertia": g.inertia.tolist(),
             "frame": "object frame at the centre of mass",
         }
+    if task.workcell is not None:
+        header["workcell"] = task.workcell.describe()
     ctx = CodegenContext(task.name, banner, header)
     for d in derivations:
         d.requires(task)

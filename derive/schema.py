@@ -33,13 +33,14 @@ class Key:
 
 def tables() -> list[tuple[str, Mapping[str, Key]]]:
     """(table name, keys) in the order of a task file; "" is the top level."""
-    from . import contact, environment, grasp, structure, surfaces, task, wrist
+    from . import contact, dual_arm, environment, grasp, structure, surfaces, task, wrist
 
     return [("", task.TOP_KEYS), ("robot", task.ROBOT_KEYS),
             ("robot.payload", task.PAYLOAD_KEYS), ("robot.wrist", wrist.KEYS),
             ("contact", contact.KEYS),
             ("surface", surfaces.KEYS), ("grasp", grasp.KEYS),
-            ("environment", environment.KEYS), ("safety", task.SAFETY_KEYS),
+            ("environment", environment.KEYS), ("robots", dual_arm.ROBOT_KEYS),
+            ("object", dual_arm.OBJECT_KEYS), ("safety", task.SAFETY_KEYS),
             ("codegen", task.CODEGEN_KEYS), ("codegen.structure", structure.KEYS)]
 
 

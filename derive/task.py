@@ -33,6 +33,7 @@ from typing import Any
 from hybridgen.runtime.core.contract import RESIDUAL_TOLERANCE
 
 from .contact import ContactError, ContactSpec, parse_contact
+from .dual_arm import WorkcellSpec, parse_workcell
 from .environment import EnvironmentSpec, EnvironmentTableError, parse_environment
 from .errors import TaskError
 from .grasp import GraspError, GraspSpec, parse_grasp
@@ -48,7 +49,11 @@ NAME_PATTERN = re.compile(r"[a-z][a-z0-9_]*\Z")
 TOP_KEYS = {
     "name": Key("string [a-z][a-z0-9_]*", "", REQUIRED, "C prefix of every generated symbol"),
     "description": Key("string", "", '""', "one line, copied into the manifest"),
-    "robot": Key("table", "", REQUIRED, "the robot and its operational frame: [robot]"),
+    "robot": Key("table", "", "required without [[robots]]",
+                 "the robot and its operational frame: [robot]"),
+    "robots": Key("array of tables", "", "none", "several arms holding one [object] through "
+                  "their grippers, 000 Sec. 6: [[robots]] (instead of [robot])"),
+    "object": Key("table", "", "none", "the object the [[robots]] hold: [object]"),
     "contact": Key("table", "", "none", "a contact model of paper 000: [contact]"),
     "surface": Key("table", "", "none", "a constraint surface of paper 001: [surface]"),
     "grasp": Key("table", "", "none", "an object held by a hand, 001 Sec. 5: [grasp]"),
@@ -125,6 +130,7 @@ class Task:
     residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
     wrist: Wrist | None = None  # the end effector on a compliant wrist (004 Fig. 3b)
     structure: Structure | None = None  # [codegen.structure]: tick_000_special's constants
+    workcell: WorkcellSpec | None = None  # [[robots]] and [object] (000 Sec. 6); robot: the tree
 
     @property
     def functions_field(self) -> str:
@@ -272,6 +278,8 @@ def load_task(path: str | Path) -> Task:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise TaskError(f"{path}: not valid TOML: {exc}") from exc
     _check_keys(data, TOP_KEYS, "", path)
+    if "robots" in data or "object" in data:
+        return _workcell_task(data, raw, path)
     for key in ("name", "robot"):
         if key not in data:
             raise TaskError(f"{path}: missing field '{key}'")
@@ -376,6 +384,33 @@ def load_task(path: str | Path) -> Task:
         **saturation,
         **safety,
     )
+
+
+def _workcell_task(data: dict[str, Any], raw: bytes, path: Path) -> Task:
+    """A task of several robots holding one object (``[[robots]]``, ``[object]``, 000 Sec. 6;
+    derive/dual_arm.py): its robot is the whole workcell as one tree."""
+    for key in ("robots", "object", "name"):
+        if key not in data:
+            raise TaskError(f"{path}: missing field '{key}' (a task with [[robots]] needs "
+                            "[object] and the other way round)")
+    for key in ("robot", "contact", "surface", "grasp", "environment"):
+        if key in data:
+            raise TaskError(f"{path}: field '{key}': not with [[robots]] (the workcell's "
+                            "contacts are [object]'s)")
+    name = check_name(_get(data, "name", str, "", path), f"{path}: field 'name'")
+    spec = parse_workcell(data["robots"], data["object"], path)
+    codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
+    _check_keys(codegen, {"functions": CODEGEN_KEYS["functions"]}, "codegen.", path)
+    functions = _get(codegen, "functions", list, "codegen.", path) if "functions" in codegen \
+        else ["workcell_control"]
+    return Task(
+        name=name,
+        description=_get(data, "description", str, "", path) if "description" in data else "",
+        file_name=path.name, robot=spec.robot,
+        robot_source="workcell:" + ",".join(f"urdf:{a.urdf}" for a in spec.arms),
+        functions=_function_names(functions, f"{path}: field 'codegen.functions'"),
+        digest=hashlib.sha256(raw).hexdigest(), path=str(path), workcell=spec,
+        **_safety(data, path))
 
 
 def task_from_urdf(

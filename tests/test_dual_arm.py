@@ -2,17 +2,12 @@
 
 from __future__ import annotations
 
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
-import casadi as cs
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from hybridgen.derive.c_text import inline_min_max, void_unused_parameters
 from hybridgen.runtime.scenarios.dual_arm import dual_arm_scenario, plot_powers
 from hybridgen.runtime.scenarios.plots import recorded_figures
 from hybridgen.runtime.simulation.dual_arm import (
@@ -24,7 +19,8 @@ from hybridgen.runtime.simulation.dual_arm import (
 )
 from hybridgen.runtime.simulation.integrator import State
 
-ROBOTS = Path(__file__).resolve().parents[1] / "tasks" / "robots"
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = ROOT / "tasks" / "robots"
 
 
 @pytest.mark.parametrize("side", SIDES)
@@ -150,58 +146,187 @@ def test_decoupled_law_on_the_workcell_and_the_power_monitor(tmp_path: Path) -> 
             assert "[W]" in ax.get_ylabel() and ax.get_legend() is not None
 
 
-def _symbolic_model():
-    from hybridgen.derive.dual_arm import build_dual_arm_model
-    from hybridgen.derive.models import load_urdf
-
-    rod = RodSpec()
-    robots = [load_urdf(ROBOTS / f"scara_{s}.urdf", f"scara_{s}_flange") for s in SIDES]
-    return build_dual_arm_model(*robots, rod.mass, np.asarray(rod.inertia().inertia),
-                                rod.grip, rod.hinge_drop)
+TASK = ROOT / "tasks" / "scara_rod.toml"
 
 
-def _reference_outputs(osp) -> list[np.ndarray]:
-    return [osp.Lambda_0, osp.mu_p, osp.B["left"], osp.B["right"], osp.N_b[:, 0],
-            np.array([osp.b_rate]), osp.theta]
+@pytest.fixture(scope="module")
+def scara_rod():
+    """tasks/scara_rod.toml and its generated C (generated/scara_rod/)."""
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+
+    return load_task(TASK), load(ROOT / "generated" / "scara_rod")
 
 
-def _inputs(x: State) -> list[np.ndarray]:
-    q, v = x.q, x.v
-    return [q[:4], v[:4], q[4:5], v[4:5], q[5:9], v[5:9], v[9:10]]
+def test_the_task_describes_the_plants_workcell(scara_rod) -> None:
+    """tasks/scara_rod.toml's [[robots]] and [object] are the numeric plant's workcell
+    (RodSpec's defaults), its robot the workcell tree: q = [q_l, phi_l, q_r, phi_r]."""
+    task, _ = scara_rod
+    spec = task.workcell
+    rod = RodSpec.from_workcell(spec)
+    default = RodSpec()
+    for field in ("length", "mass", "radius", "grip", "hinge_drop"):
+        assert np.isclose(getattr(rod, field), getattr(default, field), rtol=1e-12), field
+    assert np.allclose(spec.normals, Workcell().normals, atol=1e-15)
+    assert [a.name for a in spec.arms] == ["left", "right"]
+    assert [j.name for j in task.robot.joints][4::5] == ["left_hinge", "right_hinge"]
+    assert spec.offsets() == [0, 5]
 
 
-def test_symbolic_dual_arm_model_matches_pinocchio_and_compiles() -> None:
-    """derive/dual_arm.py's CasADi function equals the Pinocchio reference (< 1e-12 relative,
-    matrix max-norm) on seeded states; its C (CasADi's generator) compiles with -std=c99
-    -pedantic -Wall -Wextra -Werror (after derive/c_text.py's passes, as make codegen does) and
-    agrees with the evaluator to 1e-13."""
-    fn = _symbolic_model()
+def test_generated_workcell_matches_the_tree_solve(scara_rod) -> None:
+    """The generated C on the 20 seeded states of the closed-chain tests (1e-10 relative,
+    max-norm): workcell_model is the Pinocchio (13) (N_b and d up to N_b's sign); the torques
+    of workcell_distribute realise f in the tree with the commanded squeeze; workcell_control's
+    torques give alpha = alpha_cmd and theta_dot = theta_dot_0 + Omega_m theta'_u in the tree,
+    and its alpha_meas, from the tree's two sensor readings, is the tree's alpha; tau_safe
+    holds the workcell at rest with the faces withdrawn (q_ddot = 0)."""
+    _, module = scara_rod
+    model, dist, control = (module[f"workcell_{k}"] for k in ("model", "distribute", "control"))
     cell = Workcell()
-    states = _seeded_states(cell, 20)
-    for x in states:
-        out = fn(*_inputs(x))
-        for name, got, ref in zip(fn.name_out(), out, _reference_outputs(
-                cell.operational_space(x)), strict=False):
-            got = np.asarray(got).reshape(ref.shape)
-            assert np.abs(got - ref).max() <= 1e-12 * max(np.abs(ref).max(), 1.0), name
-        assert float(out[-1]) > 1e-3  # the Cholesky of G^T G, both arms away from singularity
-    cc = shutil.which("gcc") or shutil.which("cc")
-    if cc is None:
-        pytest.skip("no C compiler")
-    with tempfile.TemporaryDirectory() as tmp:
-        gen = cs.CodeGenerator("dual_arm_model.c", {"with_header": False, "verbose": False})
-        gen.add(fn)
-        source = Path(gen.generate(tmp + "/"))
-        source.write_text(inline_min_max(void_unused_parameters(source.read_text(),
-                                                                ["dual_arm_model"])))
-        lib = Path(tmp) / "dual_arm_model.so"
-        subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O1",
-                        "-fPIC", "-shared", str(source), "-o", str(lib), "-lm"], check=True)
-        compiled = cs.external("dual_arm_model", str(lib))
-        for x in states[:5]:
-            for a, b in zip(compiled(*_inputs(x)), fn(*_inputs(x)), strict=True):
-                a, b = np.asarray(a), np.asarray(b)
-                assert np.abs(a - b).max() <= 1e-13 * max(np.abs(b).max(), 1.0)
+    rng = np.random.default_rng(16)
+    worst = 0.0
+
+    def close(got, ref, what, bound=1e-10):
+        nonlocal worst
+        err = np.abs(np.asarray(got).reshape(np.shape(ref)) - ref).max() / max(
+            np.abs(ref).max(), 1.0)
+        worst = max(worst, err)
+        assert err <= bound, (what, err)
+
+    for x in _seeded_states(cell, 20):
+        osp = cell.operational_space(x)
+        out = model(q=x.q, q_dot=x.v)
+        assert model.last_status in (0, 2)  # Lambda_0o's own pivot: the rod's thin axis
+        sign = np.sign(out["N_b"] @ osp.N_b[:, 0])
+        for name, ref in (("Lambda_0", osp.Lambda_0), ("Lambda_0o", osp.Lambda["object"]),
+                          ("mu_p", osp.mu_p), ("B_left", osp.B["left"]),
+                          ("B_right", osp.B["right"]), ("N_c", cell.contact_normals(x)),
+                          ("theta", osp.theta)):
+            close(out[name], ref, name)
+        close(sign * out["N_b"], osp.N_b[:, 0], "N_b")
+        close(out["d"], np.r_[-cell.contact_rates(x, osp), sign * osp.b_rate], "d")
+        assert out["loop_residual"][0] < 1e-12
+        f = rng.normal(scale=10.0, size=6)
+        for squeeze in (0.0, 7.5):
+            tau = dist(q=x.q, q_dot=x.v, f=f, squeeze=np.array([squeeze]))["tau"]
+            f_l, f_r = osp.B["left"] @ tau[:4], osp.B["right"] @ tau[5:9]
+            assert tau[4] == tau[9] == 0.0
+            residual = f - f_l - f_r
+            close(residual - osp.N_b[:, 0] * (osp.N_b[:, 0] @ residual), np.zeros(6), "f")
+            assert abs(osp.axis @ (f_l[:3] - f_r[:3]) / 2 - squeeze) < 1e-9
+        close(dist(q=x.q, q_dot=x.v, f=f, squeeze=np.zeros(1))["tau"], distribute(osp, f),
+              "distribute")
+        probe = cell.solve(0.0, x, np.r_[rng.normal(scale=5.0, size=4), 0.0,
+                                         rng.normal(scale=5.0, size=4), 0.0], stabilize=False)
+        sensors = cell.sensor_wrenches(x, probe)
+        inputs = {"q": x.q, "q_dot": x.v, "theta_ref": rng.normal(scale=0.05, size=6),
+                  "theta_dot_ref": rng.normal(scale=0.1, size=6), "k_v": np.array([20.0]),
+                  "alpha_d": np.array([10.0, 12.0]), "k_f": np.array([0.5]),
+                  "f_sensor_left": sensors["left"], "f_sensor_right": sensors["right"],
+                  "squeeze": np.zeros(1)}
+        out = control(**inputs)
+        close(out["alpha_meas"], probe.alpha, "alpha_meas")
+        close(out["alpha_cmd"], 10.0 * np.array([1.0, 1.2]) * 1.5 - 0.5 * probe.alpha,
+              "alpha_cmd")
+        realised = cell.solve(0.0, x, out["tau"], stabilize=False)
+        close(realised.alpha, out["alpha_cmd"], "alpha = alpha_cmd (25)")
+        close(realised.theta_dot - out["theta_dot_0"], out["theta_dot_comm"],
+              "theta_dot' = Omega_m theta'_u (24)")
+        rest = State(x.q, np.zeros(10))
+        tau_safe = control(**{**inputs, "q_dot": np.zeros(10)})["tau_safe"]
+        still = Workcell(release_times=(0.0, 0.0))
+        still.initial_state()
+        close(still.solve(1.0, rest, tau_safe, stabilize=False).q_ddot, np.zeros(10),
+              "tau_safe holds the rod")
+    assert worst < 1e-10
+
+
+def test_generated_closed_loop_keeps_the_papers_claims(scara_rod, tmp_path: Path) -> None:
+    """The closed loop on the generated workcell_control (0.3 s): alpha = alpha_cmd and (24)
+    while both faces hold, the projected power at the drift's level far below the total
+    power, the same alpha as the numeric reference controller to 1e-4 N; face 1 withdrawn:
+    the monitor trips within one sample. Fig. 8: with 0.1 kg unmodelled at each flange the
+    Fig. 5 loop (k_f = 0.5) cuts the force error by 1/(1 + k_f) (within 5 %). Figs. 6-8 name
+    the paper and a claim and put units on every axis (test_demo's check)."""
+    from test_demo import _problems
+
+    from hybridgen.runtime.scenarios.dual_arm import generated_scenario, plot_forces, profile
+
+    task, module = scara_rod
+    held = generated_scenario(module, task, duration=0.3)
+    assert set(held["status"]) <= {0, 2}
+    assert np.abs(held["alpha"] - held["alpha_cmd"]).max() < 1e-8
+    assert held["motion_residual"].max() < 1e-7
+    total, projected = np.abs(held["power_total"]), np.abs(held["power_projected"])
+    assert total.max() > 1e-4 and projected.max() < 1e-6 * total.max()
+    reference = dual_arm_scenario(duration=0.3)
+    assert np.abs(reference["alpha"] - held["alpha"]).max() < 1e-4
+    lost = generated_scenario(module, task, duration=0.3, release_time=0.15)
+    trip = lost["t"][np.argmax(lost["tripped"] > 0)]
+    assert 0.15 <= trip <= 0.15 + 2.5e-3 and np.abs(lost["power_projected"]).max() > 1e-3
+    errors = {}
+    tracking = {}
+    for k_f in (0.0, 0.5):
+        log = generated_scenario(module, task, duration=0.4, alpha_d=profile, k_f=k_f,
+                                 flange_mass=0.1)
+        late = log["t"] > 0.1
+        errors[k_f] = np.abs(log["alpha"] - log["alpha_d"])[late].max()
+        tracking[f"k_f = {k_f}"] = log
+    assert errors[0.0] > 0.1
+    assert abs(errors[0.5] / errors[0.0] - 1 / 1.5) < 0.05 / 1.5
+    with recorded_figures() as figs:
+        plot_powers(held, tmp_path / "fig6.png", 6, None)
+        plot_powers(lost, tmp_path / "fig7.png", 7, 0.15)
+        plot_forces(tracking, tmp_path / "fig8.png")
+    problems = [p for path, fig in figs.items() for p in _problems(path.name, fig)]
+    assert not problems, problems
+
+
+WORKCELL = TASK.read_text()
+
+
+@pytest.mark.parametrize(("old", "new", "match"), [
+    ('gripper = "hinge"\naxis = [1.0, 0.0, 0.0]\noffset = [0.0, 0.0, -0.05]\n\n# The rod',
+     'gripper = "hinge"\naxis = [0.0, 1.0, 0.0]\noffset = [0.0, 0.0, -0.05]\n\n# The rod',
+     r"robots\[1\]\.axis': the hinge axes must be parallel"),
+    ('gripper = "hinge"', 'gripper = "ball"', r"robots\[0\]\.gripper' must be one of"),
+    ("axis = [1.0, 0.0, 0.0]", "axis = [1.0, 1.0, 0.0]", r"robots\[0\]\.axis' must be a unit"),
+    ('flange = "scara_left_flange"', 'flange = "scara_left_hand"', r"robots\[0\]': no frame"),
+    ('name = "right"', 'name = "left"', "robots.name': names must differ"),
+    ('name = "left"', 'name = "left"\nbase = { xyz = [0.0, 0.0] }', r"robots\[0\]\.base\.xyz"),
+    ("mass = 0.5", "mass = -0.5", "object.mass' must be a positive number"),
+    ("inertia = [0.0150125, 2.5e-5, 0.0150125", "inertia = [0.0150125, 0.1, 0.0150125",
+     "object.inertia' is not physical"),
+    ("grips = [[0.0, 0.2, 0.0], [0.0, -0.2, 0.0]]", "grips = [[0.0, 0.2, 0.0]]",
+     "object.grips' needs one point per robot"),
+    ("contact_normals = [[0.0, 0.3, -1.0], [1.0, -0.2, 0.3]]",
+     "contact_normals = [[0.0, 0.3, -1.0], [0.0, 0.0, 0.0]]", r"contact_normals\[1\]' is zero"),
+    ("contact_normals = [[0.0, 0.3, -1.0], [1.0, -0.2, 0.3]]",
+     "contact_normals = [[0.0, 0.3, -1.0]]", "object.contact_normals' needs one normal"),
+    ("[object]", "[object]\ncolour = 1", "unknown field 'object.colour'"),
+    ("[object]", "[robot]\nframe = 'x'\n[object]", "field 'robot': not with"),
+])
+def test_a_bad_workcell_task_is_refused_naming_the_field(tmp_path: Path, old: str, new: str,
+                                                         match: str) -> None:
+    from hybridgen.derive.task import TaskError, load_task
+
+    assert old in WORKCELL
+    path = tmp_path / "scara_rod.toml"
+    path.write_text(WORKCELL.replace(old, new, 1))
+    (tmp_path / "robots").symlink_to(ROOT / "tasks" / "robots")
+    with pytest.raises(TaskError, match=match):
+        load_task(path)
+
+
+def test_the_workcell_functions_need_a_workcell_task() -> None:
+    from hybridgen.derive.schemes import check_task
+    from hybridgen.derive.task import TaskError, load_task
+
+    task = load_task(ROOT / "tasks" / "panda_rod.toml")
+    import dataclasses
+
+    with pytest.raises(TaskError, match="'workcell_control' needs \\[\\[robots\\]\\]"):
+        check_task(dataclasses.replace(task, functions=("workcell_control",)))
 
 
 @pytest.mark.parametrize(("field", "value", "match"), [

@@ -22,6 +22,8 @@ from hybridgen.derive.task import TaskError, load_task
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "tasks.md"
 ROBOT = 'name = "t"\n[robot]\nexample_robot_data = "double_pendulum"\nframe = "link2"\n'
+WORKCELL = (ROOT / "tasks" / "scara_rod.toml").read_text().replace(
+    'urdf = "robots/', f'urdf = "{ROOT / "tasks" / "robots"}/')
 # a task file with the table `where` holding the key "typo" (every other key valid)
 UNKNOWN = {
     "": 'typo = 1\n' + ROBOT,
@@ -32,6 +34,8 @@ UNKNOWN = {
     "surface": ROBOT + "[surface]\ntypo = 1\n",
     "grasp": ROBOT + "[grasp]\ntypo = 1\n",
     "environment": ROBOT + "[environment]\ntypo = 1\n",
+    "robots": WORKCELL.replace('name = "left"', 'name = "left"\ntypo = 1', 1),
+    "object": WORKCELL.replace("[object]", "[object]\ntypo = 1", 1),
     "safety": ROBOT + "[safety]\ntypo = 1\n",
     "codegen": ROBOT + "[codegen]\ntypo = 1\n",
     "codegen.structure": ROBOT + "[codegen.structure]\ntypo = 1\n",

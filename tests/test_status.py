@@ -146,6 +146,10 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
 # Function kind -> inputs a condition output bounds (the force loop's gains: its stability
 # region), which an overflow test cannot scale without a refusal first.
 BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
+# Function kind -> inputs that scaled by 1e200 are refused SINGULAR (outputs zero): the SCARA
+# quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
+SINGULAR_WHEN_SCALED = dict.fromkeys(
+    ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
@@ -426,6 +430,10 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "parallel_inverse_dynamics": _translational_singular,
     "parallel_passivity": _translational_singular,
     "parallel_passivity_adaptive": _translational_singular,
+    # 000 Sec. 6 (scara_rod): both SCARA elbows stretched, G_i^T G_i singular
+    "workcell_model": _zero_configuration,
+    "workcell_distribute": _zero_configuration,
+    "workcell_control": _zero_configuration,
 }
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
@@ -652,6 +660,8 @@ NO_OVERFLOW = {
     # independent of q_dot; the Panda's mu_N is quadratic in it)
     ("ur5_parallel", "gravity_regressor"), ("panda_parallel", "gravity_regressor"),
     ("ur5_parallel", "parallel_passivity"),
+    # the distribution is linear in f and squeeze, q_dot reaches only tau_safe's D q_dot
+    ("scara_rod", "workcell_distribute"),
 }
 
 
@@ -676,6 +686,10 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
         conditioned = [CODE["INVALID_INPUT"]] if any(
             "condition" in p["checks"] for p in fn.spec["outputs"]) else []
+        singular = port.name in SINGULAR_WHEN_SCALED.get(fn_name, ())
+        if singular:
+            assert_refused(status, out, "SINGULAR", fn, samples)
+            continue
         assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned).all(), \
             status
         if overflowed.any():

@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_shipped_tasks_load(path):
     task = load_task(path)
     assert task.name == path.stem
-    assert "dynamics" in task.functions
+    assert "dynamics" in task.functions or task.workcell is not None  # a workcell: its own
     assert [d.name for d in check_task(task)] == list(task.functions)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
-from .. import robot
+from .. import dual_arm, robot
 from ..errors import TaskError
 from ..ports import Derivation
 from . import (
@@ -54,7 +54,7 @@ DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
     constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
     parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS, ticks.DERIVATIONS,
-    real_contact.DERIVATIONS)
+    real_contact.DERIVATIONS, dual_arm.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:

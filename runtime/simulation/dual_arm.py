@@ -35,11 +35,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
 
 from .integrator import State
+
+if TYPE_CHECKING:  # the simulation layer reads a parsed task, it does not import derive
+    from hybridgen.derive.dual_arm import WorkcellSpec
 
 ROBOTS = Path(__file__).resolve().parents[2] / "tasks" / "robots"
 GRAVITY = np.array([0.0, 0.0, -9.81, 0.0, 0.0, 0.0])
@@ -72,6 +76,32 @@ class RodSpec:
         if len(self.normals) != 2 or any(
                 np.shape(n) != (3,) or not np.linalg.norm(n) > 0 for n in self.normals):
             raise ValueError(f"RodSpec.normals must be two non-zero 3-vectors, got {self.normals}")
+
+    @classmethod
+    def from_workcell(cls, spec: WorkcellSpec) -> RodSpec:
+        """The rod of a task's [[robots]] and [object] (derive/dual_arm.py), where they describe
+        this plant's workcell (two hinges about the flanges' x axes, the same drop; grips and
+        ends on the rod's y axis, symmetric; a solid cylinder's inertia); else a ValueError
+        naming the field."""
+        arms, g, p = spec.arms, spec.grips, spec.points
+        for i, arm in enumerate(arms):
+            if (arm.axis is None or not np.allclose(arm.axis, [1, 0, 0])
+                    or not np.allclose(arm.offset[:2], 0) or arm.offset[2] != arms[0].offset[2]):
+                raise ValueError(f"robots[{i}]: the plant builds hinges about the flange's x "
+                                 "axis, the same drop below both flanges")
+        if (len(arms) != 2 or not np.allclose(g[:, [0, 2]], 0) or g[0, 1] != -g[1, 1]
+                or not np.allclose(p[:, [0, 2]], 0) or p[0, 1] != -p[1, 1] or p.shape[0] != 2):
+            raise ValueError("object.grips, object.contact_points: the plant's rod is gripped "
+                             "and touches at symmetric points of its y axis")
+        m, I = spec.mass, spec.inertia
+        radius = float(np.sqrt(2 * I[1, 1] / m))
+        rod = cls(length=2 * abs(float(p[0, 1])), mass=m, radius=radius, grip=float(g[0, 1]),
+                  hinge_drop=-float(arms[0].offset[2]),
+                  normals=tuple((float(n[0]), float(n[1]), float(n[2])) for n in spec.normals))
+        if not np.allclose(np.asarray(rod.inertia().inertia), I, rtol=1e-9, atol=1e-12):
+            raise ValueError(f"object.inertia: not the solid cylinder of radius {radius} m "
+                             f"the plant builds ({np.diag(rod.inertia().inertia)})")
+        return rod
 
     def inertia(self) -> pin.Inertia:
         m, r, L = self.mass, self.radius, self.length
@@ -132,16 +162,19 @@ class Dynamics:
     theta_dot: np.ndarray
     alpha: np.ndarray
     loop_rank: int
+    grip_wrench: np.ndarray  # 6: the right gripper's wrench on the rod, LWA at its grip point
 
 
 class Workcell:
     """The two arms (``tasks/robots/scara_{left,right}.urdf``), the hinges and the rod
-    (``RodSpec``); ``release_times`` (s) withdraw the faces (contact loss, 000 Fig. 7)."""
+    (``RodSpec``); ``release_times`` (s) withdraw the faces (contact loss, 000 Fig. 7);
+    ``flange_mass`` (kg) at each flange, above the sensor, is in the plant's tree only (an
+    unmodelled mounting plate: the controllers' models do not have it)."""
 
     y_model: pin.Model | None = None
 
     def __init__(self, rod: RodSpec = RodSpec(), release_times: tuple[float, float] = (
-            float("inf"), float("inf")), baumgarte: float = 40.0):
+            float("inf"), float("inf")), baumgarte: float = 40.0, flange_mass: float = 0.0):
         self.rod = rod
         self.release_times = release_times
         self.baumgarte = baumgarte
@@ -166,6 +199,10 @@ class Workcell:
                             "hinge_right")
         model.addFrame(pin.Frame("hinge_right_grip", jr, pin.SE3.Identity(),
                                  pin.FrameType.OP_FRAME))
+        for s in SIDES:
+            fr = model.frames[model.getFrameId(f"scara_{s}_flange")]
+            model.inertias[fr.parentJoint] += fr.placement.act(
+                pin.Inertia(flange_mass, np.zeros(3), np.eye(3) * 1e-4 * flange_mass))
         self.model = model
         self.data = model.createData()
         self.rod_frame = model.getFrameId("rod")
@@ -261,7 +298,8 @@ class Workcell:
         alpha[active] = lam[rank:]
         pin.forwardKinematics(model, data, x.q, x.v, q_ddot)
         theta_dot = pin.getFrameAcceleration(model, data, self.rod_frame, pin.WORLD).vector
-        return Dynamics(q_ddot, theta_dot, alpha, rank)
+        # M q_ddot + h = tau - C^T lambda: the rod (frame a) receives -P^T lambda_loop
+        return Dynamics(q_ddot, theta_dot, alpha, rank, -P.T @ lam[:rank])
 
     def accelerations(self, t: float, x: State, tau: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
@@ -307,6 +345,26 @@ class Workcell:
         N_b = np.concatenate([np.zeros(3), n_b])[:, None]
         return OperationalSpace(Lam, bias, G, c, B, N_b, float(N_b[:, 0] @ c["left"]), theta,
                                 oMr.rotation[:, 1])
+
+    def sensor_wrenches(self, x: State, dyn: Dynamics) -> dict[str, np.ndarray]:
+        """What the 6-axis sensors between the flanges and the (massless) grippers read: the
+        wrench each arm applies to the rod (6, force first, flange frame, at the flange). The
+        right one is the loop's reaction; the left one the rest of the rod's Newton-Euler
+        balance Lambda_0o theta_dot + mu_0o + p_0o + N_c alpha (the rod pushes on the faces)."""
+        osp = self.operational_space(x)
+        total = (osp.Lambda["object"] @ dyn.theta_dot + osp.bias["object"]
+                 + self.contact_normals(x) @ dyn.alpha)
+        pin.framesForwardKinematics(self.model, self.data, x.q)
+        p_grip = self.data.oMf[self.loop[0]].translation
+        w = dyn.grip_wrench
+        at_origin = {"right": np.concatenate([w[:3], w[3:] + np.cross(p_grip, w[:3])])}
+        at_origin["left"] = total - at_origin["right"]
+        readings = {}
+        for s in SIDES:
+            oMf = self.data.oMf[self.model.getFrameId(f"scara_{s}_flange")]
+            F, n = at_origin[s][:3], at_origin[s][3:] - np.cross(oMf.translation, at_origin[s][:3])
+            readings[s] = np.concatenate([oMf.rotation.T @ F, oMf.rotation.T @ n])
+        return readings
 
     def contact_normals(self, x: State) -> np.ndarray:
         """N_c = [n_i; p_i x n_i] (6 x 2, Plücker at the origin) of the two rod ends."""
