@@ -277,6 +277,7 @@ DEMO_PARTS = {
     "environment": ("ur5_crank", "ur5_spring_plate", "panda_rigid_plane", "panda_plane"),
     "parallel": ("ur5_parallel", "panda_parallel"),
     "mujoco": ("panda_plane",),
+    "dual_arm": ("scara_rod",),
 }
 DEMO_TASKS = tuple(name for names in DEMO_PARTS.values() for name in names)
 
@@ -355,6 +356,10 @@ def _demo(args: argparse.Namespace) -> int:
         _parallel_demos(root, out)
     if "mujoco" in parts:
         _mujoco_demo(root, out)
+    if "dual_arm" in parts:
+        from hybridgen.runtime.scenarios import dual_arm
+
+        dual_arm.demo(root, out)  # 000 Sec. 6, Figs. 6-8 on the generated C of scara_rod
     return 0
 
 
