@@ -20,7 +20,8 @@ PLOTS = {"panda_computed_torque.png", "ur5_computed_torque.png", "panda_rod_000.
          "panda_push_004.png", "panda_wrist_push_004.png", "cole_001.png", "hand_001.png",
          "crank_003.png", "plate_003.png", "plane_003.png", "tracking_002.png",
          "regulation_002.png", "adaptive_002.png", "gains_002.png", "contact_loss_002.png",
-         "dual_arm_fig6_000.png", "dual_arm_fig7_000.png", "dual_arm_fig8_000.png"}
+         "dual_arm_fig6_000.png", "dual_arm_fig7_000.png", "dual_arm_fig7_collisions_000.png",
+         "dual_arm_fig8_000.png"}
 if importlib.util.find_spec("mujoco") is not None:  # the dev extra: MuJoCo's contact plot
     PLOTS.add("mujoco_contact_000.png")
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)

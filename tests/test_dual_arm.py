@@ -245,12 +245,20 @@ def test_generated_closed_loop_keeps_the_papers_claims(scara_rod, tmp_path: Path
     """The closed loop on the generated workcell_control (0.3 s): alpha = alpha_cmd and (24)
     while both faces hold, the projected power at the drift's level far below the total
     power, the same alpha as the numeric reference controller to 1e-4 N; face 1 withdrawn:
-    the monitor trips within one sample. Fig. 8: with 0.1 kg unmodelled at each flange the
-    Fig. 5 loop (k_f = 0.5) cuts the force error by 1/(1 + k_f) (within 5 %). Figs. 6-8 name
+    the monitor trips within one sample; without the monitor and the face 2 mm behind, one
+    collision, a projected power peak above 1 W that decays. Fig. 8: with 0.1 kg unmodelled
+    at each flange the Fig. 5 loop (k_f = 0.5) cuts the force error by 1/(1 + k_f) (within
+    5 %). Figs. 6-8 name
     the paper and a claim and put units on every axis (test_demo's check)."""
     from test_demo import _problems
 
-    from hybridgen.runtime.scenarios.dual_arm import generated_scenario, plot_forces, profile
+    from hybridgen.runtime.scenarios.dual_arm import (
+        RECONTACT,
+        collisions,
+        generated_scenario,
+        plot_forces,
+        profile,
+    )
 
     task, module = scara_rod
     held = generated_scenario(module, task, duration=0.3)
@@ -264,6 +272,14 @@ def test_generated_closed_loop_keeps_the_papers_claims(scara_rod, tmp_path: Path
     lost = generated_scenario(module, task, duration=0.3, release_time=0.15)
     trip = lost["t"][np.argmax(lost["tripped"] > 0)]
     assert 0.15 <= trip <= 0.15 + 2.5e-3 and np.abs(lost["power_projected"]).max() > 1e-3
+    bounce = generated_scenario(module, task, duration=0.4, release_time=0.05,
+                                monitor=float("inf"), recontact=RECONTACT)
+    hits = collisions(bounce, 0.05)
+    t, p = bounce["t"], np.abs(bounce["power_projected"])
+    assert len(hits) == 1 and 0.05 < hits[0] < 0.08  # 2 mm behind, pushed with 10 N
+    assert p[t < 0.05].max() < 1e-9 and p[t >= hits[0]].max() > 1.0
+    assert p[t > 0.35].max() < 1e-3 * p.max()  # the collision's oscillation decays
+    assert np.abs(bounce["alpha"][-1] - 10.0).max() < 0.1
     errors = {}
     tracking = {}
     for k_f in (0.0, 0.5):
@@ -277,6 +293,7 @@ def test_generated_closed_loop_keeps_the_papers_claims(scara_rod, tmp_path: Path
     with recorded_figures() as figs:
         plot_powers(held, tmp_path / "fig6.png", 6, None)
         plot_powers(lost, tmp_path / "fig7.png", 7, 0.15)
+        plot_powers(bounce, tmp_path / "fig7c.png", 7, 0.05, hits)
         plot_forces(tracking, tmp_path / "fig8.png")
     problems = [p for path, fig in figs.items() for p in _problems(path.name, fig)]
     assert not problems, problems

@@ -102,9 +102,19 @@ def dual_arm_scenario(release_time: float = float("inf"), duration: float = 1.5,
     return log
 
 
-def plot_powers(log: Log, path: str | Path, figure: int, release_time: float | None) -> Path:
-    """000 Fig. 6 (contacts held) or Fig. 7 (a contact lost at ``release_time``): the total
-    power theta^T f'_meas over the projected power theta^T Omega_f(Lambda_0o) f'_meas."""
+def collisions(log: Log, release_time: float) -> np.ndarray:
+    """The times (s) at which face 1, withdrawn at ``release_time``, is hit again (its force
+    alpha_1 rises from 0)."""
+    t, hit = log["t"], log["alpha"][:, 0] > 0
+    starts = np.flatnonzero(hit[1:] & ~hit[:-1]) + 1
+    return t[starts[t[starts] > release_time]]
+
+
+def plot_powers(log: Log, path: str | Path, figure: int, release_time: float | None,
+                hits: np.ndarray | None = None) -> Path:
+    """000 Fig. 6 (contacts held) or Fig. 7 (a contact lost at ``release_time``; ``hits``:
+    the times it is hit again): the total power theta^T f'_meas over the projected power
+    theta^T Omega_f(Lambda_0o) f'_meas."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
     t = log["t"]
@@ -122,9 +132,13 @@ def plot_powers(log: Log, path: str | Path, figure: int, release_time: float | N
             trip = t[np.argmax(log["tripped"] > 0)] if log["tripped"].any() else None
             if trip is not None:
                 ax.axvline(trip, color="k", ls="--", lw=0.8, label="monitor drops α_cmd")
+            for k, hit in enumerate(hits if hits is not None else []):
+                ax.axvline(hit, color="tab:green", ls="-", lw=0.6, alpha=0.6,
+                           label="face 1 hit again (collision)" if k == 0 else None)
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)
-    held = "while both contacts hold" if release_time is None else "when contact 1 is lost"
+    held = ("while both contacts hold" if release_time is None else "when contact 1 is lost"
+            + (" and hit again" if hits is not None else ""))
     suptitle(fig, "000", f"Fig. {figure}, dual-arm workcell (two SCARA arms, hinged rod, law "
              f"(21)): power with and without projection {held}")
     return save_figure(fig, path)
@@ -144,17 +158,21 @@ def generated_scenario(module: GeneratedModule, task: Task, release_time: float 
                        alpha_d: Callable[[float], np.ndarray] = lambda t: np.array([10.0, 10.0]),
                        speed: float = 0.05, period: float = 1.5, k_v: float = 20.0,
                        k_f: float = 0.5, monitor: float = 1e-3, flange_mass: float = 0.0,
-                       squeeze: float = 0.0) -> Log:
+                       squeeze: float = 0.0,
+                       recontact: tuple[float, float, float] | None = None) -> Log:
     """``dual_arm_scenario`` on the generated ``workcell_control`` of ``task`` (the plant's
     rod: ``RodSpec.from_workcell``): each sample the C gets q, q_dot, the sliding reference,
     alpha_d(t), k_f and the two sensors' readings of the previous sample (the first sample
     runs with k_f = 0); after the monitor trips alpha_d = 0 and k_f = 0 (alpha_cmd = 0).
-    ``flange_mass`` (kg per flange, plant only) is a model error the Fig. 5 loop acts on.
+    ``flange_mass`` (kg per flange, plant only) is a model error the Fig. 5 loop acts on;
+    ``recontact`` (gap m, stiffness N/m, damping N s/m): the withdrawn face is hit again
+    (``Workcell``; with ``monitor`` = inf the controller keeps pushing, the collisions of
+    Fig. 7).
     Logs what ``dual_arm_scenario`` logs plus alpha_d, the C's alpha_meas and the sensors."""
     fn = module["workcell_control"]
     assert task.workcell is not None, "a [[robots]] task"
     cell = Workcell(RodSpec.from_workcell(task.workcell), (release_time, float("inf")),
-                    flange_mass=flange_mass)
+                    flange_mass=flange_mass, recontact=recontact)
     x0 = cell.initial_state()
     direction = slide_direction(cell, x0)
     log = Log()
@@ -192,6 +210,10 @@ def generated_scenario(module: GeneratedModule, task: Task, release_time: float 
 
     simulate(cell, controller, x0, dt, duration)
     return log
+
+
+RECONTACT = (0.002, 2e4, 100.0)
+"""Fig. 7's re-contact: the withdrawn face stops 2 mm behind, 2e4 N/m and 100 N s/m."""
 
 
 def profile(t: float) -> np.ndarray:
@@ -234,8 +256,8 @@ def plot_forces(logs: dict[str, Log], path: str | Path) -> Path:
 
 def demo(root: Path, out: Path, duration: float = 1.5, release_time: float = 0.75,
          flange_mass: float = 0.1) -> list[Path]:
-    """Figs. 6, 7 and 8 of 000 on the generated C of tasks/scara_rod.toml; prints the
-    measured powers and forces."""
+    """Figs. 6, 7 (a loss with the monitor; a loss with collisions, no monitor) and 8 of 000
+    on the generated C of tasks/scara_rod.toml; prints the measured powers and forces."""
     from ...derive.task import load_task
     from ..core import load
 
@@ -255,6 +277,20 @@ def demo(root: Path, out: Path, duration: float = 1.5, release_time: float = 0.7
           f"|projected| before {p[t < release_time].max():.1e} W, peak {p.max():.2e} W, "
           f"monitor trips at {trip:.3f} s, after it median {np.median(p[t > trip]):.1e} W; "
           f"rod end 1 {lost['separation'][-1] * 1e3:.1f} mm past the face at {t[-1]:.2f} s")
+    bounce = generated_scenario(module, task, duration=duration, release_time=release_time,
+                                monitor=float("inf"), recontact=RECONTACT)
+    t, p = bounce["t"], np.abs(bounce["power_projected"])
+    hits = collisions(bounce, release_time)
+    after = np.flatnonzero(t >= hits[0])[1:-1]
+    peaks = [p[i] for i in after if p[i] > max(p[i - 1], p[i + 1], 1e-4)][:4]
+    quiet = t[(t > hits[-1]) & (p < 1e-6)][0] if len(hits) else float("nan")
+    print(f"scara_rod (000 Sec. 6, generated C), face 1 withdrawn at {release_time} s and hit "
+          f"again {RECONTACT[0] * 1e3:.0f} mm behind (k = {RECONTACT[1]:.0e} N/m, c = "
+          f"{RECONTACT[2]:.0f} N s/m, no monitor): {len(hits)} collision(s) from {hits[0]:.3f} s, "
+          f"peaks of |projected| after it {', '.join(f'{x:.2e}' for x in peaks)} W (loss: "
+          f"{p[(t >= release_time) & (t < hits[0])].max():.2e} W); below 1e-6 W from "
+          f"{quiet:.3f} s; alpha at {t[-1]:.2f} s {bounce['alpha'][-1][0]:.3f} N, "
+          f"{bounce['alpha'][-1][1]:.3f} N")
     tracking = {f"k_f = {k}": generated_scenario(module, task, duration=duration,
                                                 alpha_d=profile, k_f=k,
                                                 flange_mass=flange_mass) for k in (0.0, 0.5)}
@@ -268,6 +304,8 @@ def demo(root: Path, out: Path, duration: float = 1.5, release_time: float = 0.7
               f"|alpha - alpha_d| {np.abs(log['alpha'] - log['alpha_d'])[late].max():.3f} N")
     return [plot_powers(held, out / "dual_arm_fig6_000.png", 6, None),
             plot_powers(lost, out / "dual_arm_fig7_000.png", 7, release_time),
+            plot_powers(bounce, out / "dual_arm_fig7_collisions_000.png", 7, release_time,
+                        hits),
             plot_forces(tracking, out / "dual_arm_fig8_000.png")]
 
 

@@ -168,13 +168,18 @@ class Dynamics:
 class Workcell:
     """The two arms (``tasks/robots/scara_{left,right}.urdf``), the hinges and the rod
     (``RodSpec``); ``release_times`` (s) withdraw the faces (contact loss, 000 Fig. 7);
+    with ``recontact`` = (gap m, stiffness N/m, damping N s/m) a withdrawn face stops ``gap``
+    behind where it was and is hit again (the collisions of Fig. 7): a unilateral, frictionless
+    spring-damper face, force k delta + c delta_dot >= 0 for a penetration delta > 0;
     ``flange_mass`` (kg) at each flange, above the sensor, is in the plant's tree only (an
     unmodelled mounting plate: the controllers' models do not have it)."""
 
     y_model: pin.Model | None = None
 
     def __init__(self, rod: RodSpec = RodSpec(), release_times: tuple[float, float] = (
-            float("inf"), float("inf")), baumgarte: float = 40.0, flange_mass: float = 0.0):
+            float("inf"), float("inf")), baumgarte: float = 40.0, flange_mass: float = 0.0,
+            recontact: tuple[float, float, float] | None = None):
+        self.recontact = recontact
         self.rod = rod
         self.release_times = release_times
         self.baumgarte = baumgarte
@@ -286,20 +291,42 @@ class Workcell:
                 model, data, fid, lwa).linear]))
             assert self._touch is not None, "call initial_state first"
             err.append(np.array([n @ (data.oMf[fid].translation - self._touch[i])]))
+        tau_c, alpha_c = self._compliant_faces(t, x)
         C = np.vstack(rows)
         rhs_c = -np.concatenate(drift)
         if stabilize:
             rhs_c -= 2 * self.baumgarte * (C @ x.v) + self.baumgarte ** 2 * np.concatenate(err)
         m = C.shape[0]
         K = np.block([[data.M, C.T], [C, np.zeros((m, m))]])
-        sol = np.linalg.solve(K, np.concatenate([tau - data.nle, rhs_c]))
+        sol = np.linalg.solve(K, np.concatenate([tau + tau_c - data.nle, rhs_c]))
         q_ddot, lam = sol[:10], sol[10:]
-        alpha = np.zeros(2)
+        alpha = alpha_c
         alpha[active] = lam[rank:]
         pin.forwardKinematics(model, data, x.q, x.v, q_ddot)
         theta_dot = pin.getFrameAcceleration(model, data, self.rod_frame, pin.WORLD).vector
         # M q_ddot + h = tau - C^T lambda: the rod (frame a) receives -P^T lambda_loop
         return Dynamics(q_ddot, theta_dot, alpha, rank, -P.T @ lam[:rank])
+
+    def _compliant_faces(self, t: float, x: State) -> tuple[np.ndarray, np.ndarray]:
+        """The generalized force (10) of the withdrawn faces hit again (``recontact``) and
+        their forces alpha (2, the rod pushes with alpha on face i), at the kinematics that
+        ``solve`` has just computed."""
+        tau, alpha = np.zeros(10), np.zeros(2)
+        if self.recontact is None:
+            return tau, alpha
+        gap, k, c = self.recontact
+        assert self._touch is not None, "call initial_state first"
+        lwa = pin.LOCAL_WORLD_ALIGNED
+        for i in range(2):
+            if t < self.release_times[i]:
+                continue
+            fid, n = self.ends[i], self.normals[i]
+            J = pin.getFrameJacobian(self.model, self.data, fid, lwa)[:3]
+            delta = n @ (self.data.oMf[fid].translation - self._touch[i]) - gap
+            if delta > 0:
+                alpha[i] = max(0.0, k * delta + c * (n @ (J @ x.v)))
+                tau -= J.T @ n * alpha[i]
+        return tau, alpha
 
     def accelerations(self, t: float, x: State, tau: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
