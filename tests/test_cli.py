@@ -121,7 +121,7 @@ def test_demo_root_that_is_no_checkout(tmp_path):
 @pytest.mark.parametrize("args, expected", [
     (["--only", "bogus,contact"], "--only bogus,contact: no part named bogus (parts: "
                                   "computed_torque, contact, surfaces, environment, parallel, "
-                                  "mujoco)"),
+                                  "mujoco, dual_arm)"),
     (["--root", ".", "--cache", "cache"], "give --root or --cache, not both"),
     (["--cache", "/proc/hybridgen"], "--cache /proc/hybridgen: cannot create the folder"),
 ], ids=["unknown_part", "root_and_cache", "unwritable_cache"])

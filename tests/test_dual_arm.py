@@ -241,6 +241,27 @@ def test_generated_workcell_matches_the_tree_solve(scara_rod) -> None:
     assert worst < 1e-10
 
 
+def test_generated_c_equals_the_casadi_evaluator(scara_rod) -> None:
+    """Each of the three generated functions, compiled, equals its CasADi expression
+    (derive/dual_arm.py) to 1e-13 relative on 3 seeded states (random other inputs)."""
+    from hybridgen.derive.schemes import DERIVATIONS
+
+    task, module = scara_rod
+    rng = np.random.default_rng(7)
+    for name in task.functions:
+        fn, c_fn = DERIVATIONS[name].build(task).fn, module[name]
+        for x in _seeded_states(Workcell(), 3):
+            inputs = {p.name: (x.q if p.name == "q" else x.v if p.name == "q_dot" else
+                               rng.uniform(0.5, 2.0, p.shape)) for p in c_fn.inputs}
+            ours = c_fn(**inputs)
+            ref = fn.call({k: np.asarray(v, float).reshape(-1, 1) if np.ndim(v) == 1 else v
+                           for k, v in inputs.items()})
+            for out in fn.name_out():
+                expected = np.asarray(ref[out]).reshape(ours[out].shape, order="F")
+                scale = max(np.abs(expected).max(), 1.0)
+                assert np.abs(ours[out] - expected).max() <= 1e-13 * scale, (name, out)
+
+
 def test_generated_closed_loop_keeps_the_papers_claims(scara_rod, tmp_path: Path) -> None:
     """The closed loop on the generated workcell_control (0.3 s): alpha = alpha_cmd and (24)
     while both faces hold, the projected power at the drift's level far below the total
