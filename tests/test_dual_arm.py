@@ -356,6 +356,47 @@ def test_a_bad_workcell_task_is_refused_naming_the_field(tmp_path: Path, old: st
         load_task(path)
 
 
+def _variant(tmp_path: Path, text: str):
+    from hybridgen.derive.task import load_task
+
+    tmp_path.mkdir()
+    path = tmp_path / "scara_rod.toml"
+    path.write_text(text)
+    (tmp_path / "robots").symlink_to(ROOT / "tasks" / "robots")
+    return load_task(path)
+
+
+def test_base_poses_and_rigid_grippers(tmp_path: Path) -> None:
+    """``base`` moves an arm's URDF root (flange and tree shifted by xyz, turned by rpy);
+    ``rigid`` grippers add no hinge coordinate (q of 8), and the generated functions refuse
+    such a task: its arms reach the rod in 4 DoF, not the 5 the structural N_b needs."""
+    from hybridgen.derive.schemes import check_task
+    from hybridgen.derive.task import TaskError
+
+    shifted = _variant(tmp_path / "a", WORKCELL.replace(
+        'name = "left"', 'name = "left"\nbase = { xyz = [0.1, 0.0, 0.02], rpy = [0.0, 0.0, 0.3] }',
+        1))
+    plain = _variant(tmp_path / "b", WORKCELL)
+    q = np.array([0.3, 0.8, -0.1, 0.2])
+    poses = []
+    for task in (shifted, plain):
+        robot = task.workcell.arms[0].robot
+        data = robot.model.createData()
+        pin.framesForwardKinematics(robot.model, data, q)
+        poses.append(data.oMf[robot.frame_id].homogeneous)
+        tree = task.robot.model  # the workcell tree holds the arm as given
+        data = tree.createData()
+        pin.framesForwardKinematics(tree, data, np.r_[q, np.zeros(6)])
+        assert np.allclose(data.oMf[tree.getFrameId(robot.frame)].homogeneous, poses[-1])
+    base = pin.SE3(pin.rpy.rpyToMatrix(0.0, 0.0, 0.3), np.array([0.1, 0.0, 0.02]))
+    assert np.allclose(base.homogeneous @ poses[1], poses[0])
+    rigid = WORKCELL.replace("axis = [1.0, 0.0, 0.0]\n", "").replace('"hinge"', '"rigid"')
+    task = _variant(tmp_path / "c", rigid)
+    assert task.robot.nq == 8 and [a.columns for a in task.workcell.arms] == [4, 4]
+    with pytest.raises(TaskError, match="each reaching the object in 5 DoF"):
+        check_task(task)
+
+
 def test_the_workcell_functions_need_a_workcell_task() -> None:
     from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, load_task
