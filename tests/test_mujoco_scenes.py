@@ -127,27 +127,130 @@ def ur5_sphere():
 SPHERE_HORIZON = 1.7  # s: 2 N by 0.2 s, alpha moving at 0.3 rad/s from 0.5 s
 
 
-def test_sphere_frictionless_force_held_but_the_position_drifts_off_the_tie(ur5_sphere):
-    """001 Example 2 on a real, frictionless sphere (documented failure): cole_control holds
-    2 N to 0.05 N (20 ms means; measured 0.006 N, the OSC 0.016 N, the impedance 0.12 N), but
-    the surface's tie of the tool's orientation to the contact point is no physical constraint
-    here: the two tie directions are force-controlled at zero with nothing to push against, so
-    the tip slides along the sphere away from phi(u_d) while u (read from the orientation)
-    tracks. The path error grows (measured 0.17 mm at 1.0 s, 6.3 mm at 1.7 s); the OSC stays
-    within 1.5 mm (measured 0.9 mm), the impedance within 3 mm (measured 2.5 mm)."""
+def test_sphere_frictionless_drifts_off_the_tie_and_the_virtual_tie_holds_it(ur5_sphere):
+    """001 Example 2 on a real, frictionless sphere. Before (the paper's law, documented
+    failure): cole_control holds 2 N to 0.05 N (20 ms means; measured 0.006 N, the OSC 0.016 N,
+    the impedance 0.12 N), but the surface's tie of the tool's orientation to the contact point
+    is no physical constraint here: the two tie directions are force-controlled at zero with
+    nothing to push against, so the tip slides along the sphere away from phi(u_d) while u
+    (read from the orientation) tracks. The path error grows (measured 0.17 mm at 1.0 s,
+    6.3 mm at 1.7 s); the OSC stays within 1.5 mm (measured 0.9 mm), the impedance within 3 mm
+    (measured 2.5 mm). After (``virtual_tie``: lambda_d on the tie columns the reaction of a
+    spring-damper on the tie's violation, scaled by the tie's inertia): the path error stays
+    below 1.5 mm and at 1.7 s below 0.5 mm (measured 0.86 mm max, the velocity step at 0.5 s;
+    0.05 mm at 1.7 s), within 1.5 times the OSC's largest, and 2 N is held to 0.01 N
+    (measured 0.001 N), better than both baselines."""
     task, module = ur5_sphere
     runs = {c: ms.sphere(module, task, c, 0.0, False, SPHERE_HORIZON)
-            for c in ("generated", "osc", "impedance")}
+            for c in ms.SPHERE_CONTROLLERS}
     f = {c: r.figures for c, r in runs.items()}
     for c in f:
         assert f[c]["time"] == pytest.approx(SPHERE_HORIZON) and f[c]["contact_loss"] == 0.0, f
         assert f[c]["refusals"] == 0, f
     assert f["generated"]["force_error_mean"] < 0.05, f["generated"]
     assert f["generated"]["force_error_mean"] <= 2 * f["osc"]["force_error_mean"], f
+    end = round(SPHERE_HORIZON / 1e-3) - 1
     log = runs["generated"].log
-    at = {s: float(log["path_error"][round(s / 1e-3)]) for s in (1.0, SPHERE_HORIZON - 1e-3)}
-    assert at[1.0] < 1e-3 and at[SPHERE_HORIZON - 1e-3] > 3e-3, at
+    at = {s: float(log["path_error"][i]) for s, i in ((1.0, 1000), (SPHERE_HORIZON, end))}
+    assert at[1.0] < 1e-3 and at[SPHERE_HORIZON] > 3e-3, at
     assert f["osc"]["path_error_max"] < 1.5e-3 and f["impedance"]["path_error_max"] < 3e-3, f
+    tie = f["generated_tie"]
+    assert tie["path_error_max"] < min(1.5e-3, 1.5 * f["osc"]["path_error_max"]), f
+    assert float(runs["generated_tie"].log["path_error"][end]) < 5e-4, tie
+    assert tie["force_error_mean"] < min(0.01, f["osc"]["force_error_mean"],
+                                         f["impedance"]["force_error_mean"]), f
+
+
+@pytest.fixture(scope="module")
+def ur5_parallel():
+    return load_task(ROOT / "tasks" / "ur5_parallel.toml")
+
+
+def test_parallel_plane_frictionless_force_regulated_position_yields(ur5_parallel):
+    """002 on MuJoCo (a plate on a 10^4 N/m spring, stiff tip contact, frictionless): the
+    generated inverse-dynamics law (17) on the circle (2 s) and the PID regulator (48) to the
+    set point (3 s) regulate 10 N (last 0.5 s, 20 ms means: measured 0.002 and 0.023 N;
+    below 0.05 and 0.1 N) while the tool's normal position settles at f_d / k = 1 mm (to
+    10 %; measured 1.00 mm), not at x_d 5 mm and 2 cm behind the plane: the plane yields as
+    (44) says; the plate's spring reads 1 mm (to 2 %). In-plane error below 0.2 mm (0.05 mm;
+    the OSC 0.01 mm). The impedance baseline, without force feedback, misses by more than
+    ten times the generated law's error (measured 0.88 N)."""
+    runs = {c: ms.parallel_plane(ur5_parallel, c, "circle", 0.0, True, 2.0)
+            for c in ("inverse_dynamics", "osc", "impedance")}
+    runs["pid"] = ms.parallel_plane(ur5_parallel, "pid", "set_point", 0.0, True, 3.0)
+    f = {c: r.figures for c, r in runs.items()}
+    for c, limit in (("inverse_dynamics", 0.05), ("pid", 0.1)):
+        g = f[c]
+        assert g["refusals"] == 0 and g["contact_loss"] == 0.0, (c, g)
+        assert g["force_final"] < limit, (c, g)
+        assert g["normal_final"] == pytest.approx(10.0 / ms.PARALLEL_PLATE[1], rel=0.1), g
+        assert g["behind"] > 4 * g["normal_final"], g
+        assert g["plate_final"] == pytest.approx(10.0 / ms.PARALLEL_PLATE[1], rel=0.02), g
+        assert g["tangent_final"] < 2e-4, (c, g)
+    assert f["impedance"]["force_final"] > 10 * f["inverse_dynamics"]["force_final"], f
+
+
+def test_parallel_plane_with_friction_the_force_integral_gives_up_the_position(ur5_parallel):
+    """002 at mu = 0.3 (MuJoCo's default contact, 2 s; documented failure): the laws never
+    see n, so the friction in the plane is a force error like any other, and the integral of
+    Delta f takes it up against the position loop. The PID regulator stops 5-20 mm short of
+    the set point (measured 11.7 mm: k_I int(Delta f) along the plane balances k_P Delta x)
+    where the OSC and the impedance, whose force loop acts along n only, reach it within
+    1 mm; its normal force is still regulated (below 0.5 N; measured 0.26 N, still
+    converging). On the circle the inverse-dynamics law's in-plane error is more than twice
+    the OSC's (measured 2.7 against 0.94 mm mean) while its force error is smaller than both
+    baselines' (0.43 N against 0.63 and 0.79 N); the sliding tip loses contact in 5-20 % of
+    the ticks under every controller (measured 10 %)."""
+    pid = {c: ms.parallel_plane(ur5_parallel, c, "set_point", 0.3, False, 2.0).figures
+           for c in ("pid", "osc", "impedance")}
+    assert 5e-3 < pid["pid"]["tangent_final"] < 2e-2, pid["pid"]
+    assert pid["pid"]["force_final"] < 0.5, pid["pid"]
+    for c in ("osc", "impedance"):
+        assert pid[c]["tangent_final"] < 1e-3, (c, pid[c])
+    circle = {c: ms.parallel_plane(ur5_parallel, c, "circle", 0.3, False, 2.0).figures
+              for c in ("inverse_dynamics", "osc", "impedance")}
+    g = circle["inverse_dynamics"]
+    assert g["path_error_mean"] > 2 * circle["osc"]["path_error_mean"], circle
+    assert g["force_error_mean"] < min(circle["osc"]["force_error_mean"],
+                                       circle["impedance"]["force_error_mean"]), circle
+    for c, h in circle.items():
+        assert 0.05 < h["contact_loss"] < 0.2, (c, h)
+    with pytest.raises(ValueError, match="reference"):
+        ms.parallel_plane(ur5_parallel, "osc", "square", duration=0.01)
+    with pytest.raises(ValueError, match="ur5_parallel"):
+        ms.parallel_plane(load_task(ROOT / "tasks" / "ur5_sphere.toml"), "osc", duration=0.01)
+
+
+def test_crank_motion_control_tracks_and_the_model_predicts_mujoco():
+    """003's crank on MuJoCo (a hinge body, I_c = 0.05 kg m^2, b_c = 0.2 N m s, welded to
+    tool0 through a free vertical hinge), 1.5 s of the quintic rise: motion_control (22)
+    tracks theta_des to 1 mrad (measured 0.05 mrad) where the OSC and the impedance, which do
+    not model the crank, lag by more than 20 times as much (measured 10 mrad: 1.2 mm at the
+    handle), and keeps the reactions lambda_R below 0.05 (measured 0.004 N; the OSC 0.33,
+    the impedance 1.5). 003's split holds on MuJoCo's plant: the active torque (23) the law
+    takes, B_E a_D,ref + n_E, is the crank's constraint torque in MuJoCo to 5 mN m (measured
+    0.5 of 0.31 N m), and the generated coupled_dynamics ((10)-(11)) predicts MuJoCo's crank
+    acceleration to 1 % of its largest under (22)'s torques (measured 0.2 %, lambda_A to
+    0.25 mN m) and to 5 % under the baselines' (measured 0.6 % under the OSC's, 2.2 % under
+    the impedance's, whose 1.5 N of reactions load MuJoCo's soft weld), lambda_A to 5 mN m."""
+    task = load_task(ROOT / "tasks" / "ur5_crank.toml")
+    module = load(ROOT / "generated" / "ur5_crank")
+    f = {c: ms.crank(module, task, c, 1.5).figures for c in ms.CRANK_CONTROLLERS}
+    g = f["motion_control"]
+    assert g["refusals"] == 0 and g["time"] == pytest.approx(1.5), g
+    assert g["e_D_max"] < 1e-3, g
+    for c in ("osc", "impedance"):
+        assert f[c]["e_D_max"] > 20 * g["e_D_max"], f
+        assert f[c]["lambda_R_max"] > 0.1, (c, f[c])
+    assert g["lambda_R_max"] < 0.05 and g["lambda_A_gap"] < 5e-3, g
+    for c, h in f.items():
+        assert h["model_acc_gap"] < 0.05 * h["acc_max"], (c, h)
+        assert h["model_lambda_A_gap"] < 5e-3, (c, h)
+    assert g["model_acc_gap"] < 0.01 * g["acc_max"], g
+    with pytest.raises(ValueError, match="controller"):
+        ms.crank(module, task, "force_control", duration=0.01)
+    with pytest.raises(ValueError, match="ur5_crank"):
+        ms.crank(module, load_task(ROOT / "tasks" / "ur5_sphere.toml"), "osc", duration=0.01)
 
 
 def test_figure8_frictionless_like_the_osc(panda_push):

@@ -101,6 +101,7 @@ AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
 PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
 SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])  # rad: the UR5 at u = 0 (the task file)
 SPHERE_RATE, MOVE, SPHERE_FORCE = 0.3, 0.5, 2.0  # rad/s (001 Ex. 2's u_d = 0.3 t), s, N
+SPHERE_CONTROLLERS = ("generated", "generated_tie", "osc", "impedance")
 COLE_GAINS = (K_P, K_V, 5.0)  # k_p (s^-2), k_v (s^-1) as the baselines; k_f (s^-1) cole_scenario's
 FIGURE8_Q = np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2])  # rad: the UR5 on the plane (task file)
 FIGURE8_SIZE, FIGURE8_OMEGA, FIGURE8_FORCE = 0.1, 1.0, 1.0  # m, rad/s, N (001 Example 3)
@@ -117,13 +118,15 @@ class SceneRun:
     figures: dict[str, float]
 
 
-def plate_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
-    """004's plate on a spring along ``normal`` (world, the direction the tool pushes) under a
-    sphere tip on the operational frame (module docstring); friction ``mu`` on both geoms,
-    MuJoCo's default or the stiff (2 ms) solref."""
+def plate_scene(normal: np.ndarray, mu: float, stiff: bool,
+                plate: tuple[float, float, float] = PLATE) -> Scene:
+    """A plate on a spring along ``normal`` (world, the direction the tool pushes) under a
+    sphere tip on the operational frame (module docstring): ``plate`` = (mass kg, stiffness
+    N/m, damping N s/m), 004's PLATE by default; friction ``mu`` on both geoms, MuJoCo's
+    default or the stiff (2 ms) solref."""
     n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
     solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
-    mass, stiffness, damping = PLATE
+    mass, stiffness, damping = plate
     half = (0.2, 0.2, 0.01)  # m
 
     def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
@@ -195,35 +198,42 @@ def _baseline(controller: str, task: Task, data: pin.Data, x: State, s: Sample, 
               alpha: np.ndarray, zn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``mujoco_contact``'s OSC (force PI on alpha along N, motion on the complement of
     range(N)) or impedance (no stiffness on range(N), N alpha_d feed-forward) from Pinocchio
-    numerics: (tau, the OSC's force integrals). One contact: N = (n, 0)."""
+    numerics: (tau, the OSC's force integrals). One contact: N = (n, 0). An arm of fewer than
+    six joints (002's UR5 with its wrist locked) gets the position task: the first three rows
+    of J, e, v_d, a_d and N."""
     robot = task.robot
     M, h, J, Jdqd = _pinocchio_terms(robot.model, data, robot.frame_id, x.q, x.v)
+    rows = 6 if robot.nv >= 6 else 3  # an arm of fewer than 6 joints: the position task
+    J, Jdqd, e, v_d, a_d = J[:rows], Jdqd[:rows], e[:rows], s.v_d[:rows], s.a_d[:rows]
     twist = J @ x.v
-    N, alpha_d = s.wrenches, s.alphas
+    N, alpha_d = s.wrenches[:rows], s.alphas
     along = N @ np.linalg.solve(N.T @ N, N.T)  # Euclidean projector onto range(N)
     if controller == "osc":
         zn = zn + DT * (alpha_d - alpha)
-        a = s.a_d + K_V * (s.v_d - twist) + K_P * e
+        a = a_d + K_V * (v_d - twist) + K_P * e
         a = a - along @ a - K_V * (along @ twist)
         force = N @ (alpha_d + FORCE_KP * (alpha_d - alpha) + FORCE_KI * zn)
         return _osc(M, h, J, Jdqd, a, force, x.v), zn
-    F = IMPEDANCE_K * (e - along @ e) + IMPEDANCE_D * (s.v_d - twist) + N @ alpha_d
+    F = (IMPEDANCE_K[:rows] * (e - along @ e) + IMPEDANCE_D[:rows] * (v_d - twist)
+         + N @ alpha_d)
     return J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v), zn
 
 
 def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
          generated: Generated, duration: float, scene: str,
-         probe: Callable[[], dict[str, float]] = dict) -> SceneRun:
+         probe: Callable[[], dict[str, float]] = dict,
+         wrench: Callable[[], tuple[np.ndarray, int]] | None = None) -> SceneRun:
     """``controller`` on ``plant`` for ``duration`` s: ``generated`` for the generated ones,
-    ``_baseline`` otherwise; ``probe`` adds scene quantities to the log. A run stops on a
-    non-finite torque or 10 cm off the desired position."""
+    ``_baseline`` otherwise; ``probe`` adds scene quantities to the log, ``wrench`` replaces
+    ``plant.wrench`` (a scene whose tool is held by an equality constraint, not a contact).
+    A run stops on a non-finite torque or 10 cm off the desired position."""
     data = task.robot.model.createData()
     zn, refusals = np.zeros(0), 0
     log = Log()
     for k in range(int(round(duration / DT))):
         t = k * DT
         x = plant.state()
-        f_meas, contacts = plant.wrench()
+        f_meas, contacts = (wrench or plant.wrench)()
         R, p = plant.placement()
         s = desired(t, p)
         N = s.wrenches
@@ -237,9 +247,10 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
                 tau, refusals = err.kept["tau_safe"], refusals + 1
         else:
             tau, zn = _baseline(controller, task, data, x, s, e, alpha, zn)
-        linear = np.linalg.svd(N[:3], full_matrices=False)[0]  # the normals' span
+        U, sv, _ = np.linalg.svd(N[:3], full_matrices=False)
+        linear = U[:, sv > 1e-9 * max(sv.max(), 1e-300)]  # the span of N's force parts
         e_t = e[:3] - linear @ (linear.T @ e[:3])
-        log.add(t=t, f_n=alpha, f_d=s.alphas, path_error=np.linalg.norm(e_t),
+        log.add(t=t, q=x.q, v=x.v, f_n=alpha, f_d=s.alphas, path_error=np.linalg.norm(e_t),
                 orientation_error=np.linalg.norm(e[3:]), contacts=contacts, tau=tau, **probe())
         if not np.all(np.isfinite(tau)) or np.linalg.norm(e[:3]) > 0.1:
             break
@@ -297,15 +308,300 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                 lambda: {"plate": float(plant.data.qpos[slide_adr])})
 
 
+PARALLEL_PLATE = (0.5, 1e4, 10.0)  # kg, N/m (002's middle stiffness), N s/m
+PARALLEL_LAWS = ("inverse_dynamics", "pid")  # parallel.LAWS run on MuJoCo
+PARALLEL_REFERENCES = ("circle", "set_point")
+PARALLEL_TAIL = 0.5  # s: the steady-state window at the end of a 002 run
+
+
+def parallel_plane(task: Task, controller: str, reference: str = "circle", mu: float = 0.0,
+                   stiff: bool = True, duration: float = 3.0, scene: str = "") -> SceneRun:
+    """Paper 002's compliant plane on MuJoCo (module docstring): ``controller`` one of
+    PARALLEL_LAWS (the generated C of generated/ur5_parallel with ``parallel``'s gains) or
+    "osc", "impedance"; ``reference`` "circle" (``parallel.circle``: 3 cm, 2 s, 5 mm behind
+    the plane) or "set_point" (``parallel.set_point``: 2 cm along the plane, 2 cm behind);
+    friction ``mu``; ``stiff`` the tip-plate contact's 2 ms solref (the plate's spring is
+    then most of the compliance); ``duration`` s from rest at ``parallel.UR5_Q0``."""
+    from . import parallel as par
+
+    if controller not in (*PARALLEL_LAWS, "osc", "impedance"):
+        raise ValueError(f"controller must be one of {PARALLEL_LAWS} or osc, impedance, "
+                         f"got {controller!r}")
+    if reference not in PARALLEL_REFERENCES:
+        raise ValueError(f"reference must be one of {PARALLEL_REFERENCES}, got {reference!r}")
+    if task.robot.nv != 3 or task.robot.frame != "tool0":
+        raise ValueError(f"task '{task.name}': 002's plane needs ur5_parallel's robot (the "
+                         "UR5 with its wrist locked, frame tool0)")
+    a = par.arm("ur5")
+    n = par.TILTED
+    plane = par.plane_at(a, n, PARALLEL_PLATE[1])
+    if reference == "circle":
+        ref = par.circle(plane)
+    else:
+        x_set, zero = par.set_point(plane), np.zeros(3)
+        def ref(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            return x_set, zero, zero
+    plant = MujocoPlant(task_urdf(task), task.robot.model, task.robot.frame,
+                        locked_joints(task), None, a.q0, dt=DT, substeps=SUBSTEPS,
+                        scene=plate_scene(n, mu, stiff, PARALLEL_PLATE))
+    slide_adr = int(plant.mj.joint("hybridgen_plate_slide").qposadr[0])
+    R0, p0 = plant.placement()
+    law = par.generated_law(controller, a, ref, n) if controller in PARALLEL_LAWS else None
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        x_d, v_d, a_d = ref(t)
+        return Sample(x_d, R0, np.concatenate([v_d, np.zeros(3)]),
+                      np.concatenate([a_d, np.zeros(3)]), par.F_D, n)
+
+    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
+                  e: np.ndarray) -> np.ndarray:
+        assert law is not None  # the laws take the force on the robot: -f_c
+        return law.tick(t, x.q, x.v, -f_meas[:3])
+
+    def probe() -> dict[str, float]:
+        return {"plate": float(plant.data.qpos[slide_adr]),
+                "normal": float(n @ (plant.placement()[1] - plane.x0))}
+
+    out = _run(plant, task, "generated" if law else controller, desired, generated,
+               duration, scene, probe)
+    if law is not None:
+        out.figures["refusals"] = float(law.refused)
+    out.figures.update(parallel_figures(out.log, n @ (ref(0.0)[0] - plane.x0)))
+    return out
+
+
+def parallel_figures(log: Log, behind: float) -> dict[str, float]:
+    """002's steady state over the last PARALLEL_TAIL s: the largest |f - f_d| of the 20 ms
+    means (N), the mean plate deflection and the tool's mean normal position n^T (x - x0)
+    (m: (44) has it at f_d / k, the plane yields, not at x_d's ``behind`` m), the largest
+    in-plane error (m)."""
+    t = log["t"]
+    last = t >= t[-1] - PARALLEL_TAIL
+    f_mean = np.convolve(log["f_n"][:, 0], np.ones(WINDOW) / WINDOW, mode="full")[:t.size]
+    return {"force_final": float(np.abs(f_mean - log["f_d"][:, 0])[last].max()),
+            "plate_final": float(log["plate"][last].mean()),
+            "normal_final": float(log["normal"][last].mean()),
+            "tangent_final": float(log["path_error"][last].max()),
+            "behind": float(behind)}
+
+
+CRANK_HANDLE = (0.01, 1e-6)  # kg, kg m^2: the handle body between the crank and the weld
+CRANK_CONTROLLERS = ("motion_control", "osc", "impedance")
+CRANK_GAINS = {"K_PD": K_P, "K_VD": K_V, "K_P": K_P, "K_V": K_V, "K_FR": 0.5}  # s^-2, s^-1, 1
+
+
+def crank_scene(task: Task) -> Scene:
+    """003's crank (tasks/ur5_crank.toml): a body on a hinge about the world vertical through
+    c = (the frame's origin at the start) - rho e_x, its inertia about the axis I_c and
+    damping b_c (the task's defaults; the handle's m rho^2 taken off I_c), a handle body at
+    radius rho on a second vertical hinge (the handle turns in the gripper: MuJoCo's angle is
+    psi - theta) welded to the operational frame's body at its start pose (stiff solref);
+    dense constraint Jacobians (``weld_wrench`` reads them)."""
+    spec_env = task.environment
+    assert spec_env is not None
+    k = {name: float(v) for name, v in dict(spec_env.source["constants"]).items()}
+    I_c, b_c = spec_env.defaults
+    m_h, I_h = CRANK_HANDLE
+
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
+            oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
+        spec.option.jacobian = mujoco.mjtJacobian.mjJAC_DENSE
+        crank = spec.worldbody.add_body()
+        crank.name = "hybridgen_crank"
+        crank.pos = list(oMf.translation - np.array([k["rho"], 0.0, 0.0]))
+        crank.mass = 1.0
+        crank.ipos = [0.0, 0.0, 0.0]  # on the axis (the spec's default is the body's pos)
+        crank.inertia = [I_c, I_c, I_c - m_h * k["rho"] ** 2]
+        crank.explicitinertial = True
+        theta = crank.add_joint()
+        theta.name = "hybridgen_crank_theta"
+        theta.type = mujoco.mjtJoint.mjJNT_HINGE
+        theta.axis = [0.0, 0.0, 1.0]
+        theta.damping = b_c
+        handle = crank.add_body()
+        handle.name = "hybridgen_handle"
+        handle.pos = [k["rho"], 0.0, 0.0]
+        quat = pin.Quaternion(oMf.rotation)
+        handle.quat = [quat.w, quat.x, quat.y, quat.z]
+        handle.mass = m_h
+        handle.ipos = [0.0, 0.0, 0.0]
+        handle.inertia = [I_h, I_h, I_h]
+        handle.explicitinertial = True
+        psi = handle.add_joint()
+        psi.name = "hybridgen_handle_psi"
+        psi.type = mujoco.mjtJoint.mjJNT_HINGE
+        psi.axis = list(oMf.rotation.T @ np.array([0.0, 0.0, 1.0]))
+        weld = spec.add_equality()
+        weld.name = "hybridgen_grip"
+        weld.type = mujoco.mjtEq.mjEQ_WELD
+        weld.objtype = mujoco.mjtObj.mjOBJ_BODY
+        weld.name1, weld.name2 = "hybridgen_handle", body.name
+        weld.data = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]  # relpose: identity
+        weld.solref = list(STIFF_SOLREF)
+        marks = []
+        # the grip is the weld: two marks whose collision bits match nothing (contype =
+        # conaffinity = 0 would make them visual, which the importer discards)
+        for owner, name, bits in ((body, "hybridgen_grip_mark", (2, 4)),
+                                  (handle, "hybridgen_handle_mark", (8, 16))):
+            g = owner.add_geom()
+            g.name = name
+            g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            g.size = [0.005, 0.0, 0.0]
+            g.contype, g.conaffinity = bits
+            marks.append(name)
+        return (marks[0],), (marks[1],)
+
+    return add
+
+
+def weld_wrench(plant: MujocoPlant, weld: int) -> tuple[np.ndarray, np.ndarray]:
+    """(F, tau_c): tau_c (MuJoCo's nv) the generalized force of the weld ``weld``'s
+    constraint rows (efc_J^T efc_force) and F = -J^-T tau_c,robot, the wrench the robot
+    applies to what it holds, LWA at the frame, force first (003's F: B q_ddot + n = u -
+    J^T F, (8a)); from the last MuJoCo step."""
+    d = plant.data
+    rows = np.flatnonzero((d.efc_type[:d.nefc] == mujoco.mjtConstraint.mjCNSTR_EQUALITY)
+                          & (d.efc_id[:d.nefc] == weld))
+    efc_J = d.efc_J[:d.nefc * plant.mj.nv].reshape(d.nefc, plant.mj.nv)
+    tau_c = efc_J[rows].T @ d.efc_force[rows]
+    F = -np.linalg.lstsq(plant.jacobian().T, plant._to_model(tau_c), rcond=None)[0]
+    return F, tau_c
+
+
+def crank(module: GeneratedModule, task: Task, controller: str, duration: float = 2.5,
+          scene: str = "") -> SceneRun:
+    """003's crank on MuJoCo (module docstring): ``controller`` "motion_control" (the
+    generated tick: environment_coordinates -> filter_measures (W = 1) -> motion_control (22)
+    with CRANK_GAINS, lambda_R,des = 0) or "osc", "impedance" (motion along span T, the
+    reactions Y_R at zero force), theta_des the quintic rise of 1.5 rad in 2 s
+    (``dynamic_environment.CRANK_RISE``), psi_des = 0, from rest at CRANK_Q."""
+    from .dynamic_environment import CRANK_Q, CRANK_RISE, quintic
+
+    if controller not in CRANK_CONTROLLERS:
+        raise ValueError(f"controller must be one of {CRANK_CONTROLLERS}, got {controller!r}")
+    spec = task.environment
+    if spec is None or [str(v) for v in spec.s] != ["theta", "psi"]:
+        raise ValueError(f"task '{task.name}': the crank needs ur5_crank's [environment] "
+                         "(dynamic theta, kinematic psi)")
+    robot = task.robot
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
+                        CRANK_Q, dt=DT, substeps=SUBSTEPS, scene=crank_scene(task))
+    weld = int(plant.mj.equality("hybridgen_grip").id)
+    theta_dof = int(plant.mj.joint("hybridgen_crank_theta").dofadr[0])
+    psi_dof = int(plant.mj.joint("hybridgen_handle_psi").dofadr[0])
+    theta_adr = int(plant.mj.joint("hybridgen_crank_theta").qposadr[0])
+    psi_adr = int(plant.mj.joint("hybridgen_handle_psi").qposadr[0])
+    params = {"env_params": np.asarray(spec.defaults, dtype=float)}
+    R0, p0 = plant.placement()
+    centre = p0 - np.array([float(dict(spec.source["constants"])["rho"]), 0.0, 0.0])
+    gains = {name: np.atleast_2d(v) if name != "K_FR" else v * np.eye(4)
+             for name, v in CRANK_GAINS.items()}
+    s_prev = np.zeros(2)
+    last: dict[str, np.ndarray] = {}
+
+    def des(t: float) -> tuple[float, float, float]:
+        return quintic(t, *CRANK_RISE)
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        th, th_dot, th_ddot = des(t)
+        env = module["environment"](s=np.array([th, 0.0]), s_dot=np.array([th_dot, 0.0]),
+                                    **params)
+        angle = np.arctan2(p[1] - centre[1], p[0] - centre[0])  # the handle's, from p
+        Y_R = module["environment"](s=np.array([angle, 0.0]), s_dot=np.zeros(2),
+                                    **params)["Y"][:, 1:]
+        T_D = env["T"][:, 0]
+        return Sample(env["p"][:3], R0, T_D * th_dot, T_D * th_ddot + env["T_dot_s_dot"],
+                      0.0, np.array([0.0, 0.0, 1.0]), Y_R, np.zeros(4))
+
+    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
+                  e: np.ndarray) -> np.ndarray:
+        nonlocal s_prev
+        th, th_dot, th_ddot = des(t)
+        ec = module["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
+        fm = module["filter_measures"](s=ec["s"], v_m=ec["v"], F_m=f_meas, W=np.eye(6))
+        s_prev = ec["s"]
+        out = module["motion_control"](
+            q=x.q, q_dot=x.v, s=ec["s"], s_dot=fm["s_dot"], lambda_m=fm["lambda"], **params,
+            s_D_des=np.array([th]), s_dot_D_des=np.array([th_dot]),
+            s_ddot_D_des=np.array([th_ddot]), s_K_des=np.zeros(1), s_dot_K_des=np.zeros(1),
+            s_ddot_K_des=np.zeros(1), lambda_R_des=np.zeros(4), **gains, tau_0=-TAU_0 * x.v)
+        last.update(out)
+        return out["tau"]
+
+    def wrench() -> tuple[np.ndarray, int]:  # the weld holds: count it as the 4 reactions
+        return weld_wrench(plant, weld)[0], 4
+
+    def probe() -> dict[str, float]:
+        _, tau_c = weld_wrench(plant, weld)
+        d = plant.data
+        return {"theta": float(d.qpos[theta_adr]), "theta_dot": float(d.qvel[theta_dof]),
+                "psi": float(d.qpos[theta_adr] + d.qpos[psi_adr]),
+                "psi_dot": float(d.qvel[theta_dof] + d.qvel[psi_dof]),
+                "theta_des": des(plant.time)[0],
+                # the generalized force on theta at psi held (MuJoCo's psi angle is psi - theta)
+                "lambda_A_crank": float(tau_c[theta_dof] - tau_c[psi_dof]),
+                "lambda_A_law": float(last["lambda_A"][0]) if last else float("nan")}
+
+    out = _run(plant, task, "generated" if controller == "motion_control" else controller,
+               desired, generated, duration, scene, probe, wrench)
+    out.figures.update(crank_figures(out.log))
+    out.figures.update(crank_model_check(module, task, out.log))
+    return out
+
+
+def crank_model_check(module: GeneratedModule, task: Task, log: Log,
+                      stride: int = 10) -> dict[str, float]:
+    """003's (10)-(11) on MuJoCo's plant: at every ``stride``-th tick after SETTLE the generated
+    ``coupled_dynamics`` at the logged state (q, q_dot, s = (theta, psi), s_dot) and torque
+    predicts s_ddot_D and lambda_A; MuJoCo's are the crank's (theta_dot[k+1] -
+    theta_dot[k]) / dt and the next tick's measured lambda_A (the weld's force over the
+    tick). Returns the largest differences (rad/s^2, N m) and the largest |s_ddot_D|."""
+    assert task.environment is not None
+    params = np.asarray(task.environment.defaults, dtype=float)
+    t = log["t"]
+    ticks = np.flatnonzero(t[:-1] >= SETTLE)[::stride]
+    acc_gap, lam_gap, acc_max = 0.0, 0.0, 0.0
+    for k in ticks:
+        out = module["coupled_dynamics"](
+            q=log["q"][k], q_dot=log["v"][k], s=np.array([log["theta"][k], log["psi"][k]]),
+            s_dot=np.array([log["theta_dot"][k], log["psi_dot"][k]]), u=log["tau"][k],
+            env_params=params)
+        measured = (log["theta_dot"][k + 1] - log["theta_dot"][k]) / DT
+        acc_gap = max(acc_gap, abs(float(out["s_ddot_D"][0] - measured)))
+        lam_gap = max(lam_gap, abs(float(out["lambda_A"][0] - log["lambda_A_crank"][k + 1])))
+        acc_max = max(acc_max, abs(float(measured)))
+    return {"model_acc_gap": acc_gap, "model_lambda_A_gap": lam_gap, "acc_max": acc_max}
+
+
+def crank_figures(log: Log) -> dict[str, float]:
+    """003's crank after SETTLE s: the crank's tracking error theta_des - theta (rad, MuJoCo's
+    hinge; max and RMS), the largest reaction |lambda_R| (N or N m, 20 ms means: the
+    internal force the task asks zero), and the active torque on the crank from MuJoCo's
+    constraint (lambda_A, N m) against I_c theta_ddot + b_c theta_dot's (23) from the law
+    (largest difference; NaN for a baseline)."""
+    t = log["t"]
+    late = t >= SETTLE
+    e_D = (log["theta_des"] - log["theta"])[late]
+    lam = log["f_n"]
+    kernel = np.ones(WINDOW) / WINDOW
+    mean = np.stack([np.convolve(c, kernel, mode="full")[:t.size] for c in lam.T], axis=1)
+    gap = np.abs(log["lambda_A_crank"] - log["lambda_A_law"])[late]
+    return {"e_D_max": float(np.abs(e_D).max()), "e_D_rms": float(np.sqrt(np.mean(e_D**2))),
+            "lambda_R_max": float(np.abs(mean[late]).max()),
+            "lambda_A_max": float(np.abs(log["lambda_A_crank"][late]).max()),
+            "lambda_A_gap": float(gap.max()) if np.all(np.isfinite(gap)) else float("nan")}
+
+
 def _cole(module: GeneratedModule, u_of: Callable[[float], tuple[np.ndarray, ...]],
-          lambda_of: Callable[[float], np.ndarray]) -> Generated:
+          lambda_of: Callable[[float, State], np.ndarray]) -> Generated:
     """001's ``cole_control`` (24) as the generated tick: u_d, u_dot_d, u_ddot_d from
-    ``u_of(t)``, lambda_d = ``lambda_of(f_d)``, the MuJoCo wrench as f_meas, ``COLE_GAINS``."""
+    ``u_of(t)``, lambda_d = ``lambda_of(f_d, state)``, the MuJoCo wrench as f_meas,
+    ``COLE_GAINS``."""
     z: list[np.ndarray] = []
 
     def tick(t: float, x: State, f_meas: np.ndarray, s: Sample, e: np.ndarray) -> np.ndarray:
         u_d, u_dot_d, u_ddot_d = u_of(t)
-        lambda_d = lambda_of(s.f_d)
+        lambda_d = lambda_of(s.f_d, x)
         out = module["cole_control"](
             q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
             f_meas=f_meas, z=z[-1] if z else np.zeros(lambda_d.size),
@@ -315,6 +611,34 @@ def _cole(module: GeneratedModule, u_of: Callable[[float], tuple[np.ndarray, ...
         return out["tau"]
 
     return tick
+
+
+def virtual_tie(module: GeneratedModule, x: State, ties: int) -> np.ndarray:
+    """The reaction a rigid tie would give, as a spring and damper on its violation, for the
+    first ``ties`` columns of B (001 Example 2's orientation tied to the contact point, which
+    a real sphere does not hold): with u, u_dot read from the pose (``surface_coordinates``)
+    the violation is delta = X - phi(u) (m, rad; 0 on the paper's constraint), its rate
+    delta_dot = X_dot - J_r u_dot, and c = B_t^T delta (B_t the tie columns: delta's
+    coordinates along them, B^T J_r = 0 leaves u's motion out). lambda_t = -G^-1 (k_p c +
+    k_v c_dot), G = B_t^T J_A M^-1 J_A^T B_t (the tie's inverse inertia; J_A = diag(1, E^-1) J,
+    omega = E gamma_dot), k_p, k_v the motion gains (COLE_GAINS): the law's J^T B lambda
+    term then gives c_ddot = G lambda_t = -(k_p c + k_v c_dot), the motion loop's error
+    dynamics on the two directions the paper's plant holds rigid; with cole_control's
+    integrator (the measured lambda_t ~ 0) the loop is s^3 + k_v s^2 + k_p s + k_f k_p,
+    Hurwitz for k_v > k_f (40 > 5 s^-1). Returns lambda_t (ties, N m)."""
+    sc = module["surface_coordinates"](q=x.q, q_dot=x.v)
+    sf = module["surface"](u=sc["u"], u_dot=sc["u_dot"])
+    dyn = module["dynamics"](q=x.q, q_dot=x.v)
+    X, phi = np.asarray(sc["X"]), np.asarray(sf["phi"])
+    delta = X - phi
+    delta[3:] = np.angle(np.exp(1j * delta[3:]))  # wrapped angles
+    E = pin.rpy.computeRpyJacobian(X[3:], pin.WORLD)
+    J_A = np.asarray(dyn["J"]).copy()
+    J_A[3:] = np.linalg.solve(E, J_A[3:])
+    delta_dot = J_A @ x.v - np.asarray(sf["J_r"]) @ np.asarray(sc["u_dot"])
+    B_t = np.asarray(sf["B"])[:, :ties]
+    G = B_t.T @ J_A @ np.linalg.solve(np.asarray(dyn["M"]), J_A.T @ B_t)
+    return -np.linalg.solve(G, COLE_GAINS[0] * B_t.T @ delta + COLE_GAINS[1] * B_t.T @ delta_dot)
 
 
 def plane_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
@@ -381,7 +705,8 @@ def figure8(module: GeneratedModule, task: Task, controller: str, mu: float = 0.
                       np.concatenate([lift @ u_ddot[:2], np.zeros(3)]),
                       FIGURE8_FORCE * min(t / RAMP, 1.0), n)
 
-    return _run(plant, task, controller, desired, _cole(module, u_of, lambda f_d: np.array([f_d])),
+    return _run(plant, task, controller, desired,
+                _cole(module, u_of, lambda f_d, x: np.array([f_d])),
                 duration, scene)
 
 
@@ -415,10 +740,12 @@ def sphere_scene(centre: np.ndarray, radius: float, mu: float, stiff: bool) -> S
 
 def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
            stiff: bool = False, duration: float = 2.0, scene: str = "") -> SceneRun:
-    """001 Example 2 on MuJoCo (module docstring): ``controller`` ("generated" is
-    ``cole_control``), friction ``mu``, ``duration`` s from rest at SPHERE_Q (u = 0)."""
-    if controller not in ("generated", "osc", "impedance"):
-        raise ValueError(f"controller must be generated, osc or impedance, got {controller!r}")
+    """001 Example 2 on MuJoCo (module docstring): ``controller`` one of SPHERE_CONTROLLERS
+    ("generated" is ``cole_control``, "generated_tie" the same with ``virtual_tie`` as
+    lambda_d on the two tie columns), friction ``mu``, ``duration`` s from rest at SPHERE_Q
+    (u = 0)."""
+    if controller not in SPHERE_CONTROLLERS:
+        raise ValueError(f"controller must be one of {SPHERE_CONTROLLERS}, got {controller!r}")
     spec = task.surface
     if spec is None or list(spec.source.get("parameters", [])) != ["alpha", "theta", "psi"]:
         raise ValueError(f"task '{task.name}': the sphere needs 001 Example 2's [surface] "
@@ -452,8 +779,12 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
                       np.concatenate([a_lin, np.zeros(3)]), SPHERE_FORCE * min(t / RAMP, 1.0),
                       inward)
 
-    return _run(plant, task, controller, desired,
-                _cole(module, u_of, lambda f_d: np.array([0.0, 0.0, f_d])), duration, scene)
+    def lambda_d(f_d: float, x: State) -> np.ndarray:
+        tie = virtual_tie(module, x, 2) if controller == "generated_tie" else np.zeros(2)
+        return np.concatenate([tie, [f_d]])
+
+    return _run(plant, task, controller, desired, _cole(module, u_of, lambda_d), duration,
+                scene)
 
 
 def rod_scene(task: Task, mu: float, stiff: bool) -> Scene:
@@ -608,10 +939,49 @@ def markdown(runs: list[SceneRun]) -> str:
     return scene_table(runs, _scene_cell)
 
 
+def _parallel_cell(f: dict[str, float]) -> str:
+    """One cell of ``parallel_markdown``."""
+    cell = (f"{f['force_final']:.3f} N, normal {1e3 * f['normal_final']:.2f} mm "
+            f"(plate {1e3 * f['plate_final']:.2f} mm), in-plane {1e3 * f['tangent_final']:.2f} "
+            f"mm; {f['force_error_mean']:.2f} N, loss {100 * f['contact_loss']:.0f} %")
+    if f["time"] < f["duration"] - 2 * DT:
+        cell += f", stopped at {f['time']:.2f} s"
+    if f["refusals"]:
+        cell += f", {f['refusals']:.0f} refusals"
+    return cell
+
+
+def parallel_markdown(runs: list[SceneRun]) -> str:
+    """002's runs as a table: per cell the steady state (``parallel_figures``: |f - f_d|, the
+    tool's and the plate's normal displacement, the in-plane error), then the 20 ms-mean force
+    error after SETTLE s and the contact loss."""
+    return scene_table(runs, _parallel_cell)
+
+
+def _crank_cell(f: dict[str, float]) -> str:
+    """One cell of ``crank_markdown``."""
+    cell = (f"e_D {1e3 * f['e_D_max']:.3f} / {1e3 * f['e_D_rms']:.3f} mrad, "
+            f"|lambda_R| {f['lambda_R_max']:.3f}, model: s_ddot_D {f['model_acc_gap']:.4f} "
+            f"rad/s^2, lambda_A {1e3 * f['model_lambda_A_gap']:.2f} mN m")
+    if np.isfinite(f["lambda_A_gap"]):
+        cell += f"; (23)'s lambda_A {1e3 * f['lambda_A_gap']:.2f} mN m off"
+    return cell
+
+
+def crank_markdown(runs: list[SceneRun]) -> str:
+    """003's crank runs as a table (``crank_figures``, ``crank_model_check``)."""
+    return scene_table(runs, _crank_cell)
+
+
+PARALLEL_SCENES = {"mu=0, stiff contact": (0.0, True), "mu=0.3": (0.3, False),
+                   "mu=0.3, stiff contact": (0.3, True)}
+
+
 def main() -> None:
-    """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES and
-    001's sphere and figure 8 and 000's rod at mu = 0 and 0.3, every controller, 3 s each,
-    printed as markdown (about three minutes)."""
+    """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES,
+    002's plane in PARALLEL_SCENES (the circle under (17), the set point under (48)), 003's
+    crank and 001's sphere and figure 8 and 000's rod at mu = 0 and 0.3, every controller,
+    3 s each (the crank 2.5 s), printed as markdown (about four minutes)."""
     from pathlib import Path
 
     from ...derive.task import load_task
@@ -627,13 +997,31 @@ def main() -> None:
             print(scene, controller, run.figures, flush=True)
             runs.append(run)
     print(markdown(runs))
+    task = load_task(root / "tasks" / "ur5_parallel.toml")
+    runs = []
+    for scene, (mu, stiff) in PARALLEL_SCENES.items():
+        for reference, law in (("circle", "inverse_dynamics"), ("set_point", "pid")):
+            for controller in (law, "osc", "impedance"):
+                run = parallel_plane(task, controller, reference, mu, stiff, 3.0,
+                                     f"{scene}, {reference} ({law})")
+                print(run.scene, controller, run.figures, flush=True)
+                runs.append(run)
+    print(parallel_markdown(runs))
+    task = load_task(root / "tasks" / "ur5_crank.toml")
+    module = load(root / "generated" / "ur5_crank")
+    runs = [crank(module, task, c, 2.5, "crank, quintic 1.5 rad in 2 s")
+            for c in CRANK_CONTROLLERS]
+    for run in runs:
+        print(run.controller, run.figures, flush=True)
+    print(crank_markdown(runs))
     for name, scenario in (("ur5_sphere", sphere), ("ur5_figure8", figure8),
                            ("panda_rod", rod)):
         task = load_task(root / "tasks" / f"{name}.toml")
         module = load(root / "generated" / name)
         runs = []
         for mu in (0.0, 0.3):
-            for controller in ("generated", "osc", "impedance"):
+            for controller in (SPHERE_CONTROLLERS if name == "ur5_sphere"
+                               else ("generated", "osc", "impedance")):
                 run = scenario(module, task, controller, mu, False, 3.0, f"{name}, mu={mu}")
                 print(run.scene, controller, run.figures, flush=True)
                 runs.append(run)
