@@ -48,7 +48,28 @@ the task's plane y = a x + b z + c through tool0's origin at ``FIGURE8_Q``, the 
 it; lambda_d = f_d ramped to ``FIGURE8_FORCE``, after ``MOVE`` s the figure 8 of
 ``surfaces.figure8_trajectory`` (``FIGURE8_SIZE``, ``FIGURE8_OMEGA``) about the start's u,
 angles held. ``generated``: ``cole_control`` on generated/ur5_figure8; the baselines track
-phi(u_d) with the force along the plane's normal.
+phi(u_d) with the force along the plane's normal. ``generated_tie`` (the sphere) adds
+``virtual_tie``: on a real sphere the two tie directions of B have no reaction, so
+cole_control's force loop holds them at zero with nothing to push against and the tip drifts
+off phi(u_d); lambda_d on those columns is then the reaction of a spring-damper on the tie's
+violation, which gives them the motion loop's error dynamics.
+
+Paper 002's compliant plane (``parallel_plane``, tasks/ur5_parallel.toml, as
+``parallel.scenario`` runs it on ``PlanePlant``): the UR5 with its wrist locked, the sphere
+tip at tool0 on ``plate_scene``'s plate along ``parallel.TILTED`` (20 deg about x) with
+``PARALLEL_PLATE`` (0.5 kg, the paper's k = 10^4 N/m as the slide's spring, 10 N s/m), the
+tip-plate contact stiff by default (2 ms solref: the spring is the compliance). f_d = 10 N
+along n; the generated C of ``parallel`` (its gains) on the circle (``parallel.circle``,
+inverse dynamics (17)) or to the set point (``parallel.set_point``, PID (48)); the
+baselines (position task: the first three rows) know n, the laws do not.
+
+Paper 003's crank (``crank``, tasks/ur5_crank.toml, as ``dynamic_environment.crank_motion``
+runs it on ``CoupledPlant``): ``crank_scene``'s hinge body with the task's I_c, b_c, the
+handle on a free vertical hinge welded to tool0; F_m is the weld's wrench (``weld_wrench``).
+``generated``: environment_coordinates -> filter_measures -> motion_control (22) with
+``CRANK_GAINS`` along the quintic theta_des; the baselines track Gamma(theta_des, 0) with
+N = Y_R at zero force. ``crank_model_check`` compares the generated coupled_dynamics
+((10)-(11)) with MuJoCo's crank acceleration and constraint torque.
 
 Figures (``scene_figures``) after ``SETTLE`` s: the normal force's 20 ms means against
 f_d's (mean and max |error|, N; the worst contact's with several), the path error across the
