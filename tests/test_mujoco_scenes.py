@@ -232,7 +232,7 @@ def test_crank_motion_control_tracks_and_the_model_predicts_mujoco():
     0.5 of 0.31 N m), and the generated coupled_dynamics ((10)-(11)) predicts MuJoCo's crank
     acceleration to 1 % of its largest under (22)'s torques (measured 0.2 %, lambda_A to
     0.25 mN m) and to 5 % under the baselines' (measured 0.6 % under the OSC's, 2.2 % under
-    the impedance's, whose 1.5 N of reactions load MuJoCo's soft weld), lambda_A to 5 mN m."""
+    the impedance's, which leaves 1.5 N of reactions; docs/mujoco.md), lambda_A to 5 mN m."""
     task = load_task(ROOT / "tasks" / "ur5_crank.toml")
     module = load(ROOT / "generated" / "ur5_crank")
     f = {c: ms.crank(module, task, c, 1.5).figures for c in ms.CRANK_CONTROLLERS}
