@@ -302,3 +302,38 @@ def test_sphere_bad_input(ur5_sphere, panda_push):
         ms.sphere(module, task, "generated_s1", duration=0.01)
     with pytest.raises(ValueError, match="surface"):
         ms.sphere(module, panda_push[0], "osc", duration=0.01)
+
+
+def test_spring_plate_force_control_and_the_penetration_it_reads_as_travel():
+    """003's spring plate on MuJoCo (a pad on the task's 2 kg, 40 N s/m, 2000 N/m plate on a
+    slide joint), frictionless, 1.5 s: 10 N ramped in, then the 2 cm/s line. On the stiff
+    contact force_control (20) holds 10 N to 0.02 N (20 ms means; measured 0.002 N, the OSC
+    0.16 N, the impedance 0.006 N), no worse than the better baseline, and the plate moves by
+    its own dynamics under lambda_A,ref (21) to 20 um (measured 3 um). On MuJoCo's default
+    contact (documented failure) the tool's pose, which Gamma ties rigidly to the plate,
+    reads the contact's penetration as plate travel (0.1-0.2 mm; measured 0.15 mm, 0.3 N of
+    spring force the plate does not have) and (20), a proportional force loop, keeps the
+    error: 0.05-0.3 N (measured 0.13 N), more than the impedance's (0.011 N) and the
+    stiff contact's. The path within 1 mm under all (measured 0.39 mm, the impedance 0.67 mm:
+    the line's start)."""
+    task = load_task(ROOT / "tasks" / "ur5_spring_plate.toml")
+    module = load(ROOT / "generated" / "ur5_spring_plate")
+    f = {(c, stiff): ms.spring_plate(module, task, c, 0.0, stiff, 1.5).figures
+         for stiff in (True, False) for c in ms.SPRING_PLATE_CONTROLLERS}
+    for key, g in f.items():
+        assert g["time"] == pytest.approx(1.5) and g["contact_loss"] == 0.0, (key, g)
+        assert g["path_error_max"] < 1e-3 and g["refusals"] == 0, (key, g)
+    stiff = f["force_control", True]
+    assert stiff["force_error_mean"] < min(0.02, f["osc", True]["force_error_mean"],
+                                           f["impedance", True]["force_error_mean"]), f
+    assert stiff["w_own_gap"] < 2e-5 and stiff["w_read_gap"] < 2e-5, stiff
+    soft = f["force_control", False]
+    assert 1e-4 < soft["w_read_gap"] < 2e-4, soft
+    assert 0.05 < soft["force_error_mean"] < 0.3, soft
+    assert soft["force_error_mean"] > 5 * f["impedance", False]["force_error_mean"], f
+    assert soft["force_error_mean"] > 10 * stiff["force_error_mean"], f
+    with pytest.raises(ValueError, match="controller"):
+        ms.spring_plate(module, task, "motion_control", duration=0.01)
+    with pytest.raises(ValueError, match="ur5_spring_plate"):
+        ms.spring_plate(module, load_task(ROOT / "tasks" / "ur5_crank.toml"), "osc",
+                        duration=0.01)

@@ -613,6 +613,162 @@ def crank_figures(log: Log) -> dict[str, float]:
             "lambda_A_gap": float(gap.max()) if np.all(np.isfinite(gap)) else float("nan")}
 
 
+SPRING_PLATE_CONTROLLERS = ("force_control", "osc", "impedance")
+SPRING_PLATE_PRESS = 10.0  # N: lambda_A,des (dynamic_environment.plate_press's), ramped over RAMP s
+SPRING_PLATE_GAINS = {"K_P": K_P, "K_V": K_V, "K_FA": 0.5, "K_FR": 0.5}  # s^-2, s^-1, 1, 1
+PAD_HALF, PAD_THICKNESS = 0.02, 0.005  # m: the tool's face (mujoco_contact's pad)
+
+
+def spring_plate_scene(task: Task, mu: float, stiff: bool) -> Scene:
+    """003's spring plate (tasks/ur5_spring_plate.toml): a PAD_HALF box pad on the operational
+    frame, its face through the frame's origin normal to the frame's z (mujoco_contact's
+    pad), on a plate body on a slide joint along the world -z (its angle is the task's w)
+    with the task's m_p, b_p, k_p (joint spring and damper; gravity compensated), the plate's
+    face flush with the pad at the start; friction ``mu``, MuJoCo's default or the stiff
+    (2 ms) solref."""
+    spec_env = task.environment
+    assert spec_env is not None
+    m_p, b_p, k_p = spec_env.defaults
+
+    def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
+            oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
+        pad = body.add_geom()
+        pad.name = "hybridgen_pad"
+        pad.type = mujoco.mjtGeom.mjGEOM_BOX
+        pad.size = [PAD_HALF, PAD_HALF, PAD_THICKNESS / 2]
+        pad.pos = [0.0, 0.0, -PAD_THICKNESS / 2]
+        n = oMf.rotation[:, 2]  # the pad's normal, into the plate
+        half = (0.2, 0.2, 0.01)
+        plate = spec.worldbody.add_body()
+        plate.name = "hybridgen_plate"
+        plate.pos = list(oMf.translation + n * half[2])
+        plate.mass = m_p
+        plate.ipos = [0.0, 0.0, 0.0]
+        plate.inertia = [0.01, 0.01, 0.01]
+        plate.explicitinertial = True
+        plate.gravcomp = 1.0
+        joint = plate.add_joint()
+        joint.name = "hybridgen_plate_slide"
+        joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+        joint.axis = [0.0, 0.0, -1.0]  # the task's w: the plate pushed down
+        joint.stiffness = k_p
+        joint.damping = b_p
+        face = plate.add_geom()
+        face.name = "hybridgen_plate_face"
+        face.type = mujoco.mjtGeom.mjGEOM_BOX
+        face.size = list(half)
+        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n)
+        face.quat = [R.w, R.x, R.y, R.z]
+        for g in (pad, face):
+            set_contact(g, mu, STIFF_SOLREF if stiff else DEFAULT_SOLREF)
+        return (pad.name,), (face.name,)
+
+    return add
+
+
+def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
+                 stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
+    """003's spring plate on MuJoCo (module docstring): ``controller`` "force_control" (the
+    generated tick: environment_coordinates -> filter_measures (W = 1) -> force_control (20)
+    with SPRING_PLATE_GAINS) or "osc", "impedance" (the force along n = -e_z); lambda_A,des
+    ramped to SPRING_PLATE_PRESS over RAMP s, s_K,des = ``dynamic_environment.PLATE_PATH``'s
+    line from PLATE_S0 (5 cm at 2 cm/s after MOVE s), phi_des = 0, lambda_R,des = 0, from
+    rest at PLATE_Q on the unloaded plate; friction ``mu``, ``stiff`` the pad-plate contact's
+    2 ms solref."""
+    from .dynamic_environment import PLATE_PATH, PLATE_Q, PLATE_S0, line
+
+    if controller not in SPRING_PLATE_CONTROLLERS:
+        raise ValueError(f"controller must be one of {SPRING_PLATE_CONTROLLERS}, "
+                         f"got {controller!r}")
+    spec = task.environment
+    if spec is None or [str(v) for v in spec.s] != ["w", "x", "y", "phi"]:
+        raise ValueError(f"task '{task.name}': the spring plate needs ur5_spring_plate's "
+                         "[environment] (dynamic w, kinematic x, y, phi)")
+    robot = task.robot
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
+                        PLATE_Q, dt=DT, substeps=SUBSTEPS,
+                        scene=spring_plate_scene(task, mu, stiff))
+    w_adr = int(plant.mj.joint("hybridgen_plate_slide").qposadr[0])
+    params = {"env_params": np.asarray(spec.defaults, dtype=float)}
+    R0, p0 = plant.placement()
+    n = np.array([0.0, 0.0, -1.0])
+    velocity, stop = PLATE_PATH
+    s_K0 = PLATE_S0[1:]
+    gains = {"K_P": K_P * np.eye(3), "K_V": K_V * np.eye(3),
+             "K_FA": np.array([SPRING_PLATE_GAINS["K_FA"]]),
+             "K_FR": SPRING_PLATE_GAINS["K_FR"] * np.eye(2)}
+    s_prev = np.concatenate([[0.0], s_K0])
+    last: dict[str, np.ndarray] = {}
+
+    def des(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return line(max(t - MOVE, 0.0), s_K0, velocity if t > MOVE else 0 * velocity, stop)
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        s_K, s_K_dot, _ = des(t)
+        env = module["environment"](s=np.concatenate([[0.0], s_K]),
+                                    s_dot=np.concatenate([[0.0], s_K_dot]), **params)
+        v_d = np.asarray(env["T"])[:, 1:] @ s_K_dot
+        return Sample(np.array([s_K[0], s_K[1], p0[2]]),
+                      pin.rpy.rpyToMatrix(np.asarray(env["p"])[3:]), v_d,
+                      np.asarray(env["T_dot_s_dot"]), SPRING_PLATE_PRESS * min(t / RAMP, 1.0),
+                      n)
+
+    def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
+                  e: np.ndarray) -> np.ndarray:
+        nonlocal s_prev
+        s_K, s_K_dot, s_K_ddot = des(t)
+        ec = module["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
+        fm = module["filter_measures"](s=ec["s"], v_m=ec["v"], F_m=f_meas, W=np.eye(6))
+        s_prev = ec["s"]
+        last["w_m"] = np.asarray(ec["s"])[:1]
+        out = module["force_control"](
+            q=x.q, q_dot=x.v, s=ec["s"], s_dot=fm["s_dot"], lambda_m=fm["lambda"], **params,
+            s_K_des=s_K, s_dot_K_des=s_K_dot, s_ddot_K_des=s_K_ddot,
+            lambda_A_des=np.array([s.f_d]), lambda_R_des=np.zeros(2), **gains,
+            tau_0=-TAU_0 * x.v)
+        last.update(out)
+        return out["tau"]
+
+    def probe() -> dict[str, float]:
+        return {"w": float(plant.data.qpos[w_adr]),
+                "w_m": float(last["w_m"][0]) if last else float("nan"),
+                "lambda_A_ref": float(last["lambda_A_ref"][0]) if last else float("nan")}
+
+    out = _run(plant, task, "generated" if controller == "force_control" else controller,
+               desired, generated, duration, scene, probe)
+    out.figures.update(spring_plate_figures(task, out.log))
+    return out
+
+
+def spring_plate_figures(task: Task, log: Log) -> dict[str, float]:
+    """003's claim (21) on the spring plate after SETTLE s: under force control the plate
+    moves by its own dynamics m_p w_ddot + b_p w_dot + k_p w = lambda_A,ref
+    (``dynamic_environment.own_dynamics`` from MuJoCo's w at SETTLE, lambda_A,ref the law's,
+    per tick): the largest |w - w_own| (m; NaN for a baseline); the plate's travel read from
+    the tool's pose (``environment_coordinates``' w) minus MuJoCo's slide (m, mean: the
+    contact's penetration, which Gamma's rigid tie counts as the plate's), the largest
+    deflection and the last one against lambda_A,des / k_p (m)."""
+    from .dynamic_environment import own_dynamics
+    from .environments import SpecEnvironment
+
+    assert task.environment is not None
+    t, w = log["t"], log["w"]
+    late = np.flatnonzero(t >= SETTLE)
+    k_p = float(task.environment.defaults[2])
+    out = {"w_max": float(np.abs(w).max()),
+           "w_final_gap": float(abs(w[-1] - log["f_d"][-1, 0] / k_p)),
+           "w_own_gap": float("nan"), "w_read_gap": float("nan")}
+    lam = log["lambda_A_ref"]
+    if np.all(np.isfinite(lam[late])) and late.size > 1:
+        env = SpecEnvironment(task.environment)
+        k0 = late[0]
+        w_dot0 = np.array([(w[k0 + 1] - w[k0 - 1]) / (2 * DT)])
+        w_own = own_dynamics(env, w[k0:k0 + 1], w_dot0, lam[late][:, None], DT)[:-1, 0]
+        out["w_own_gap"] = float(np.abs(w[late] - w_own).max())
+        out["w_read_gap"] = float(np.mean(log["w_m"][late] - w[late]))
+    return out
+
+
 def _cole(module: GeneratedModule, u_of: Callable[[float], tuple[np.ndarray, ...]],
           lambda_of: Callable[[float, State], np.ndarray]) -> Generated:
     """001's ``cole_control`` (24) as the generated tick: u_d, u_dot_d, u_ddot_d from
@@ -996,13 +1152,31 @@ def crank_markdown(runs: list[SceneRun]) -> str:
 
 PARALLEL_SCENES = {"mu=0, stiff contact": (0.0, True), "mu=0.3": (0.3, False),
                    "mu=0.3, stiff contact": (0.3, True)}
+SPRING_PLATE_SCENES = {"mu=0": (0.0, False), "mu=0, stiff contact": (0.0, True),
+                       "mu=0.3": (0.3, False), "mu=0.3, stiff contact": (0.3, True)}
+
+
+def _spring_plate_cell(f: dict[str, float]) -> str:
+    """One cell of ``spring_plate_markdown``: ``_scene_cell``'s, then (the generated law)
+    the plate's travel read from the tool's pose minus MuJoCo's and |w - w_own| (21)."""
+    cell = _scene_cell(f)
+    if np.isfinite(f["w_own_gap"]):
+        cell += (f"; w read {1e3 * f['w_read_gap']:.3f} mm too far, (21) "
+                 f"{1e3 * f['w_own_gap']:.3f} mm")
+    return cell
+
+
+def spring_plate_markdown(runs: list[SceneRun]) -> str:
+    """003's spring-plate runs as a table (``scene_figures``, ``spring_plate_figures``)."""
+    return scene_table(runs, _spring_plate_cell)
 
 
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_scenes``: 004's push in PUSH_SCENES,
     002's plane in PARALLEL_SCENES (the circle under (17), the set point under (48)), 003's
-    crank and 001's sphere and figure 8 and 000's rod at mu = 0 and 0.3, every controller,
-    3 s each (the crank 2.5 s), printed as markdown (about four minutes)."""
+    crank and spring plate (SPRING_PLATE_SCENES) and 001's sphere and figure 8 and 000's rod
+    at mu = 0 and 0.3, every controller, 3 s each (the crank and the plate 2.5 s), printed
+    as markdown (about two minutes)."""
     from pathlib import Path
 
     from ...derive.task import load_task
@@ -1035,6 +1209,15 @@ def main() -> None:
     for run in runs:
         print(run.controller, run.figures, flush=True)
     print(crank_markdown(runs))
+    task = load_task(root / "tasks" / "ur5_spring_plate.toml")
+    module = load(root / "generated" / "ur5_spring_plate")
+    runs = []
+    for scene, (mu, stiff) in SPRING_PLATE_SCENES.items():
+        for controller in SPRING_PLATE_CONTROLLERS:
+            run = spring_plate(module, task, controller, mu, stiff, 2.5, scene)
+            print(scene, controller, run.figures, flush=True)
+            runs.append(run)
+    print(spring_plate_markdown(runs))
     for name, scenario in (("ur5_sphere", sphere), ("ur5_figure8", figure8),
                            ("panda_rod", rod)):
         task = load_task(root / "tasks" / f"{name}.toml")
