@@ -1,7 +1,9 @@
-"""Issue 14 item 3 on MuJoCo (runtime/scenarios/mujoco_scenes.py), short horizons: paper 004's
-push, 1.2 s (figures over the last 0.7 s), the generated controller against the Khatib OSC and
-Cartesian impedance baselines in the same scene. The full runs (3 s, the stiff contact too) are
-``mujoco_scenes.main`` (docs/mujoco.md)."""
+"""Issue 14 item 3 on MuJoCo (runtime/scenarios/mujoco_scenes.py), short horizons, each
+generated controller against the Khatib OSC and Cartesian impedance baselines in the same
+scene: paper 004's push (1.2 s, figures over the last 0.7 s), 001's sphere (with and without
+the virtual tie) and figure 8, 000's rod, 002's compliant plane (inverse dynamics and PID),
+003's crank (motion control and the coupled-dynamics check) and spring plate (force
+control). The full runs are ``mujoco_scenes.main`` (docs/mujoco.md)."""
 
 from __future__ import annotations
 
