@@ -431,7 +431,7 @@ def crank_scene(task: Task) -> Scene:
         crank.name = "hybridgen_crank"
         crank.pos = list(oMf.translation - np.array([k["rho"], 0.0, 0.0]))
         crank.mass = 1.0
-        crank.ipos = [0.0, 0.0, 0.0]  # on the axis (the spec's default is the body's pos)
+        crank.ipos = [0.0, 0.0, 0.0]  # on the axis (left unset, MuJoCo 3.3 puts it at pos)
         crank.inertia = [I_c, I_c, I_c - m_h * k["rho"] ** 2]
         crank.explicitinertial = True
         theta = crank.add_joint()
