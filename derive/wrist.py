@@ -25,10 +25,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+import casadi as cs
 import numpy as np
 import pinocchio as pin
 
 from .schema import REQUIRED, Key
+from .spatial import cross, skew
 
 
 class WristError(ValueError):
@@ -116,4 +118,116 @@ def parse_wrist(table: Any) -> Wrist:
     return Wrist(mass, (com[0], com[1], com[2]), inertia, tuple(stiffness), tuple(damping))
 
 
-__all__ = ["KEYS", "Wrist", "WristError", "parse_wrist"]
+# --- the spring's kinematics on SX (the generated inner loop, ``wrist_tick``) ----------------
+
+SERIES_ANGLE = 0.1
+"""rad: below it the rotation coefficients are their Taylor series to theta^8 (truncation
+< 3e-18 at 0.1 rad); above it the closed forms, whose cancellation costs eps / theta^4 at
+worst ((theta^2/2 + cos theta - 1) / theta^4: 5e-11 relative at 0.1 rad, on a term of order
+theta^2)."""
+
+
+def _series_or(theta2: cs.SX, closed: cs.SX, coefficients: tuple[float, ...]) -> cs.SX:
+    """sum_k coefficients[k] theta^(2k) below SERIES_ANGLE, else ``closed``."""
+    series = cs.SX(0.0)
+    for c in reversed(coefficients):
+        series = series * theta2 + c
+    return cs.if_else(theta2 < SERIES_ANGLE ** 2, series, closed)
+
+
+@dataclass(frozen=True)
+class RotationCoefficients:
+    """Of a rotation vector w (theta = |w|): a = sin(theta)/theta, b = (1 - cos theta)/theta^2,
+    c = (theta - sin theta)/theta^3, d = (theta^2/2 + cos theta - 1)/theta^4,
+    e = (2 theta - 3 sin theta + theta cos theta)/(2 theta^5) (Barfoot, State Estimation for
+    Robotics, (7.86))."""
+
+    a: cs.SX
+    b: cs.SX
+    c: cs.SX
+    d: cs.SX
+    e: cs.SX
+
+
+def rotation_coefficients(w: cs.SX) -> RotationCoefficients:
+    """``RotationCoefficients`` of w (3), series below SERIES_ANGLE."""
+    theta2 = cs.dot(w, w)
+    t = cs.sqrt(cs.fmax(theta2, SERIES_ANGLE ** 2))  # the closed forms never see theta < 0.1
+    s, co, t2 = cs.sin(t), cs.cos(t), t * t
+    return RotationCoefficients(
+        _series_or(theta2, s / t, (1.0, -1 / 6, 1 / 120, -1 / 5040, 1 / 362880)),
+        _series_or(theta2, (1 - co) / t2, (1 / 2, -1 / 24, 1 / 720, -1 / 40320, 1 / 3628800)),
+        _series_or(theta2, (t - s) / (t2 * t),
+                   (1 / 6, -1 / 120, 1 / 5040, -1 / 362880, 1 / 39916800)),
+        _series_or(theta2, (t2 / 2 + co - 1) / (t2 * t2),
+                   (1 / 24, -1 / 720, 1 / 40320, -1 / 3628800, 1 / 479001600)),
+        _series_or(theta2, (2 * t - 3 * s + t * co) / (2 * t2 * t2 * t),
+                   (1 / 120, -1 / 2520, 1 / 120960, -1 / 9979200, 1 / 1245404160)))
+
+
+def exp6(xi: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(R, p) = exp(xi) (pinocchio.exp6, xi = [v; w] linear first): R = 1 + a W + b W^2,
+    p = (1 + b W + c W^2) v, W = [w]x."""
+    v, w = xi[:3], xi[3:]
+    k = rotation_coefficients(w)
+    W = skew(w)
+    W2 = cs.mtimes(W, W)
+    eye = cs.SX.eye(3)
+    return eye + k.a * W + k.b * W2, cs.mtimes(eye + k.b * W + k.c * W2, v)
+
+
+def jexp6(xi: cs.SX) -> cs.SX:
+    """pinocchio.Jexp6 (6 x 6): the right Jacobian of exp, exp(xi + d) = exp(xi) exp(J d + o(d)),
+    J = J_l(-xi) with J_l = [[J3, Q], [0, J3]], J3 = 1 + b W + c W^2 and Barfoot's
+    Q = V/2 + c (W V + V W + W V W) + d (W^2 V + V W^2 - 3 W V W) + e (W V W^2 + W^2 V W),
+    V = [v]x, W = [w]x (Barfoot, (7.86b))."""
+    V, W = skew(-xi[:3]), skew(-xi[3:])
+    k = rotation_coefficients(xi[3:])
+    W2 = cs.mtimes(W, W)
+    WV, VW = cs.mtimes(W, V), cs.mtimes(V, W)
+    WVW = cs.mtimes(WV, W)
+    Q = (V / 2 + k.c * (WV + VW + WVW) + k.d * (cs.mtimes(W, WV) + cs.mtimes(VW, W) - 3 * WVW)
+         + k.e * (cs.mtimes(WVW, W) + cs.mtimes(W, WVW)))
+    J3 = cs.SX.eye(3) + k.b * W + k.c * W2
+    return cs.vertcat(cs.horzcat(J3, Q), cs.horzcat(cs.SX.zeros(3, 3), J3))
+
+
+LOG3_SINE_FLOOR = 1e-12
+"""log3's sin(theta) floor: at theta = pi exactly the axis is lost and log3 returns 0 there
+(Pinocchio's log3 finds the axis from R + R^T; a flange servo error of pi rad is not one a
+1 kHz servo recovers from either way)."""
+
+
+def log3(R: cs.SX) -> cs.SX:
+    """pinocchio.log3 (3): theta = atan2(|u|, (tr R - 1)/2), u = vee(R - R^T)/2 = sin(theta) axis,
+    log3 = theta / sin(theta) u (series of theta / sin theta below SERIES_ANGLE; accurate to
+    rounding for theta < pi - 1e-6, LOG3_SINE_FLOOR at pi)."""
+    u = cs.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]) / 2
+    s = cs.norm_2(u)
+    theta = cs.atan2(s, (R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2)
+    ratio = _series_or(theta * theta, theta / cs.fmax(s, LOG3_SINE_FLOOR),
+                       (1.0, 1 / 6, 7 / 360, 31 / 15120, 127 / 604800))
+    return ratio * u
+
+
+def static_deflection(w: cs.SX, K: np.ndarray, steps: int = 3) -> cs.SX:
+    """xi (6, E axes) with -Jlog6(exp xi)^T K xi = w: the spring's deflection that transmits the
+    wrench w (6, E axes) to E at rest; from xi = -K^-1 w, ``steps`` fixed-point steps
+    xi = -K^-1 Jexp6(xi)^T w (Jlog6(exp xi) = Jexp6(xi)^-1; runtime.scenarios.wrist's
+    ``deflection_for``)."""
+    K_inv = cs.SX(np.linalg.inv(K))
+    xi = -cs.mtimes(K_inv, w)
+    for _ in range(steps):
+        xi = -cs.mtimes(K_inv, cs.mtimes(jexp6(xi).T, w))
+    return xi
+
+
+def carry_to(point: cs.SX, origin: cs.SX, twist: cs.SX) -> cs.SX:
+    """A rigid body's twist [v; w] at ``origin`` (LWA) carried to ``point``: [v + w x r; w],
+    r = point - origin."""
+    return cs.vertcat(twist[:3] + cross(twist[3:], point - origin), twist[3:])
+
+
+__all__ = ["KEYS", "LOG3_SINE_FLOOR", "SERIES_ANGLE", "RotationCoefficients", "Wrist",
+           "WristError", "carry_to", "exp6", "jexp6", "log3", "parse_wrist",
+           "rotation_coefficients", "static_deflection"]

@@ -263,7 +263,8 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
                      "decoupled_control"), _complement("N", "T")),
     **dict.fromkeys(("special_basis", "unknown_env_contact", "unknown_env_control"),
                     _complement("S1", "T2")),
-    "wrist_control": _all(_complement("S1", "T2"), _rotation("R_e")),
+    **dict.fromkeys(("wrist_control", "wrist_tick"), _all(_complement("S1", "T2"),
+                                                          _rotation("R_e"))),
     "force_loop": _stable_force_gains,
     "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
     "tick_000_special": _stable_force_gains,  # tick_000 with the task's constants folded in

@@ -401,6 +401,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "unknown_env_contact": _repeated_column("S1"),
     "unknown_env_control": _repeated_column("S1"),
     "wrist_control": _repeated_column("S1"),
+    "wrist_tick": _zero_configuration,  # the Panda at q = 0 (J M^-1 J^T singular)
     "cole_control": _zero_configuration,
     # the tool's x axis vertical: pitch = pi/2, the roll-pitch-yaw rate map singular
     "surface_coordinates": lambda values: {**values, "q": np.array(

@@ -308,3 +308,150 @@ def test_end_effector_frame_is_the_plants_operational_frame(wrist):
     assert plant.contact.frame_id == plant.model.getFrameId(END_EFFECTOR_FRAME)
     assert rel_err(pin.log6(ee.oMf.actInv(ee.oMe)).vector, xi) < 1e-12
     assert rel_err(plant.deflection(x), xi) < 1e-12
+
+
+# --- the generated tick: law (13), deflection, flange servo and computed torque in one call --
+
+
+def test_spring_kinematics_on_sx_match_pinocchio_and_the_power_series():
+    """The SX helpers of wrist_tick (CasADi's evaluator) against independent references, for
+    rotations from 1e-9 rad to 3 rad (both sides of the series switch at 0.1 rad): exp6 and
+    log3 against Pinocchio (1e-13), Jexp6 against the power series sum (-ad)^k / (k+1)!
+    (``right_jacobian``; 1e-14), static_deflection against ``deflection_for``, and the
+    deflection transmits the wrench: -Jlog6(exp xi)^T K xi = w up to the three fixed-point
+    steps' residual (< 1e-3 |w| for |xi_rot| <= 0.3 rad, measured)."""
+    import casadi as cs
+
+    from hybridgen.derive.wrist import exp6, jexp6, log3, static_deflection
+    from hybridgen.runtime.scenarios.wrist import deflection_for, right_jacobian
+
+    K = np.diag([4000.0, 4000.0, 4000.0, 40.0, 40.0, 40.0])
+    x, R, w = cs.SX.sym("x", 6), cs.SX.sym("R", 3, 3), cs.SX.sym("w", 6)
+    R_x, p_x = exp6(x)
+    f = cs.Function("f", [x, R, w], [R_x, p_x, jexp6(x), log3(R), static_deflection(w, K)])
+    rng = np.random.default_rng(16)
+    worst = dict.fromkeys(("exp6", "log3", "Jexp6", "deflection", "transmitted"), 0.0)
+    for angle in (1e-9, 1e-5, 1e-3, 0.05, 0.0999, 0.1001, 0.3, 1.0, 3.0):
+        for _ in range(10):
+            xi = 0.01 * rng.standard_normal(6)
+            xi[3:] *= angle / np.linalg.norm(xi[3:])
+            M = pin.exp6(xi)
+            wrench = -K @ xi  # a wrench whose deflection has about this rotation
+            R_n, p_n, J_n, log_n, xi_n = (np.array(a) for a in f(xi, M.rotation, wrench))
+            worst["exp6"] = max(worst["exp6"], rel_err(R_n, M.rotation),
+                                rel_err(p_n.ravel(), M.translation))
+            worst["log3"] = max(worst["log3"], rel_err(log_n.ravel(), pin.log3(M.rotation)))
+            worst["Jexp6"] = max(worst["Jexp6"], rel_err(J_n, right_jacobian(xi)))
+            worst["deflection"] = max(worst["deflection"],
+                                      rel_err(xi_n.ravel(), deflection_for(wrench, K)))
+            if angle <= 0.3:
+                transmitted = -pin.Jlog6(pin.exp6(xi_n.ravel())).T @ K @ xi_n.ravel()
+                worst["transmitted"] = max(worst["transmitted"], rel_err(transmitted, wrench))
+    for key, err in worst.items():
+        record_error("panda_wrist_push", f"SX {key}", err, 90)
+    assert worst["exp6"] < 1e-13 and worst["log3"] < 1e-13, worst
+    assert worst["Jexp6"] < 1e-14 and worst["deflection"] < 1e-12, worst
+    assert worst["transmitted"] < 1e-3, worst
+
+
+def _tick_inputs(task, rng):
+    """A state of the arm, E deflected from the flange by up to 0.3 rad and 1 cm, random
+    twist, sensor wrench, accelerometer, commands and servo gains; S1, T2 of the task's vertex
+    at E (wrist's ``_basis``)."""
+    from hybridgen.runtime.scenarios.wrist import _basis
+
+    robot = task.robot
+    data = robot.model.createData()
+    q = reference_configuration(robot.model, robot.frame_id) + 0.3 * rng.standard_normal(7)
+    pin.framesForwardKinematics(robot.model, data, q)
+    xi = np.concatenate([0.01 * rng.standard_normal(3), 0.15 * rng.standard_normal(3)])
+    oMe = data.oMf[robot.frame_id] * pin.exp6(xi)
+    S1, T2 = _basis(np.asarray(task.contact.normals[0]), np.asarray(task.contact.positions[0]),
+                    oMe.rotation)
+    return {"q": q, "q_dot": rng.standard_normal(7), "oMe": oMe,
+            "v_r": rng.standard_normal(6), "f_r_meas": 10.0 * rng.standard_normal(6),
+            "a_r_prev": 5.0 * rng.standard_normal(6), "S1": S1, "T2": T2,
+            "u_m": rng.standard_normal(5), "u_f": rng.uniform(5.0, 30.0, 1),
+            "k_p": rng.uniform(1e3, 1e5), "k_v": rng.uniform(50.0, 600.0),
+            "tau_0": rng.standard_normal(7)}
+
+
+def _tick_and_reference(module, task, x):
+    from hybridgen.runtime.scenarios.wrist import inner_loop
+
+    tick = module["wrist_tick"](q=x["q"], q_dot=x["q_dot"], R_e=x["oMe"].rotation, v_r=x["v_r"],
+                                S1=x["S1"], T2=x["T2"], u_m=x["u_m"], u_f=x["u_f"],
+                                p_e=x["oMe"].translation, f_r_meas=x["f_r_meas"],
+                                a_r_prev=x["a_r_prev"], k_p=np.array([x["k_p"]]),
+                                k_v=np.array([x["k_v"]]), tau_0=x["tau_0"])
+    ref = inner_loop(module, task.wrist.K, x["q"], x["q_dot"], x["oMe"], x["v_r"], x["f_r_meas"],
+                     x["a_r_prev"], x["S1"], x["T2"], x["u_m"], x["u_f"], x["k_p"], x["k_v"],
+                     x["tau_0"])
+    return tick, ref
+
+
+TICK_OUTPUTS = ("tau", "f_r", "xi_d", "oMF_d", "a_F", "T1", "S2", "Phi_r", "b_r")
+
+
+def test_wrist_tick_is_the_python_inner_loop(wrist, runs):
+    """The generated wrist_tick (C) against ``inner_loop`` (numpy on the generated
+    wrist_control and dynamics, Pinocchio's exp6 and log3, the power-series Jexp6): tau,
+    (tau_unsaturated: random states saturate), f^r_cmd, xi_d, the flange pose F_d, a_F (relative
+    to k_p |p_F,d|, the terms that cancel in the servo error) and the law's outputs within 1e-10
+    relative, on 60
+    random states (deflections to 0.3 rad, random gains) and on every 20th sample of the
+    closed loop on both plates; u_m_real and u_f_real invert (13) for the measured f^r."""
+    task, module = wrist
+    rng = np.random.default_rng(160)
+    states = [_tick_inputs(task, rng) for _ in range(60)]
+    for name in PLATES:
+        log = runs["wrist", name]
+        for k in range(0, len(log["t"]), 20):
+            states.append({"q": log["q"][k][:7], "q_dot": log["v"][k][:7],
+                           "oMe": pin.SE3(log["R_e"][k], log["p_e"][k]), "v_r": log["v_r"][k],
+                           "f_r_meas": log["f_r"][k], "a_r_prev": log["a_r_prev"][k],
+                           "S1": log["S1"][k], "T2": log["T2"][k], "u_m": log["u_m"][k],
+                           "u_f": np.array([log["u_f"][k]]), "k_p": 4.0e4, "k_v": 4.0e2,
+                           "tau_0": -5.0 * log["v"][k][:7]})
+    worst = dict.fromkeys(TICK_OUTPUTS + ("u_m_real", "u_f_real"), 0.0)
+    for x in states:
+        tick, ref = _tick_and_reference(module, task, x)
+        assert module["wrist_tick"].last_status in (0, 3)  # 3: SATURATED (random states)
+        for key in TICK_OUTPUTS:
+            mine = tick["tau_unsaturated" if key == "tau" else key]
+            err = rel_err(np.reshape(mine, np.shape(ref[key])), ref[key])
+            if key == "a_F":  # against the terms that cancel in it: k_p p_F,d - k_p p_F
+                scale = x["k_p"] * float(np.linalg.norm(ref["oMF_d"][:3, 3]))
+                err *= float(np.linalg.norm(ref["a_F"])) / max(scale, float(
+                    np.linalg.norm(ref["a_F"])))
+            worst[key] = max(worst[key], err)
+        Phi, b_r, T2 = ref["Phi_r"], ref["b_r"], x["T2"]
+        worst["u_m_real"] = max(worst["u_m_real"], rel_err(
+            tick["u_m_real"], ref["T1"].T @ (Phi @ x["f_r_meas"] + b_r)))
+        worst["u_f_real"] = max(worst["u_f_real"], rel_err(
+            tick["u_f_real"], ref["S2"].T @ x["f_r_meas"]
+            + (T2.T @ b_r) / float(np.reshape(ref["Phi_22_r"], -1)[0])))
+    for key, err in worst.items():
+        record_error("panda_wrist_push", f"wrist_tick {key} vs inner_loop", err, len(states))
+        assert err < 1e-10, (key, err)
+
+
+def test_wrist_tick_refuses_a_bad_rotation_and_gains_with_the_safe_torque(wrist):
+    """Per docs/safety.md: R_e no rotation -> INVALID_INPUT (the ``rotation`` condition), a
+    flange servo gain <= 0 -> InputError naming it; the C keeps tau_safe = g(q) - D q_dot
+    only."""
+    task, module = wrist
+    x = _tick_inputs(task, np.random.default_rng(7))
+    fn = module["wrist_tick"]
+    args = dict(q=x["q"], q_dot=x["q_dot"], R_e=x["oMe"].rotation, v_r=x["v_r"], S1=x["S1"],
+                T2=x["T2"], u_m=x["u_m"], u_f=x["u_f"], p_e=x["oMe"].translation,
+                f_r_meas=x["f_r_meas"], a_r_prev=x["a_r_prev"], k_p=np.array([4e4]),
+                k_v=np.array([4e2]), tau_0=x["tau_0"])
+    safe = fn(**args)["tau_safe"]
+    with pytest.raises(InputError, match="rotation") as err:
+        fn(**{**args, "R_e": 1.01 * x["oMe"].rotation})
+    assert np.array_equal(err.value.kept["tau_safe"], safe)
+    assert list(err.value.kept) == ["tau_safe"]
+    for gain in ("k_p", "k_v"):
+        with pytest.raises(InputError, match=f"input '{gain}'"):
+            fn(**{**args, gain: np.array([0.0])})

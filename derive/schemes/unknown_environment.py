@@ -17,7 +17,9 @@ Generated functions:
                            Fig. 3b, ``[robot.wrist]``): B^r is that one rigid body, Phi^r the
                            inverse of its rigid-body inertia, b^r its gravity and
                            velocity-product acceleration, f^r the wrench through the spring and
-                           damper (which the arm produces: docs/004-dynamic-contact-model.md).
+                           damper (which the arm produces: docs/004-dynamic-contact-model.md);
+- ``wrist_tick``           Fig. 3(b)'s whole tick: wrist_control's law, the deflection that
+                           transmits f^r, the flange servo and the arm's computed torque.
 
 Special-basis coordinates (Table 1): motions a_i = T_i^T a, forces f_i = S_i^T f, F6 -> M6
 maps Phi_ij = T_i^T Phi T_j; back: a = S1 a1 + S2 a2, f = T1 f1 + T2 f2.
@@ -47,7 +49,8 @@ from ..robot import (
     operational_space,
     torque_command,
 )
-from ..spatial import cross, sx
+from ..spatial import Placement, cross, sx
+from ..wrist import exp6, log3, static_deflection
 from .general_contact import PORT_PIVOT_RATIO, requires_contact
 
 if TYPE_CHECKING:
@@ -243,35 +246,44 @@ def rotation_condition(R: cs.SX) -> cs.SX:
     return UNIT_NORM_TOLERANCE - cs.fmax(departure, cs.fabs(cs.det(R) - 1))
 
 
-def build_wrist_control(task: Task) -> Derived:
-    """wrist_control(R_e, v_r, S1, T2, u_m, u_f) -> (f_r, Phi_r, b_r, T1, S2, Phi_22_r,
-    pivot_ratio, orthogonality, rotation): the control law (13) of 004 for the end effector B^r
-    of Fig. 3(b) (Sec. 4), one rigid body of inertia I_E (``[robot.wrist]``, E coordinates):
+@dataclasses.dataclass(frozen=True)
+class WristLaw:
+    """The law (13) on the end effector of Fig. 3(b) (``wrist_law``): f^r, Phi^r, b^r, T1, S2,
+    Phi_22^r (LWA at E) and the special basis' pivot ratio."""
 
-    Phi^r = X I_E^-1 X^T, X = diag(R_e, R_e) (6 x 6, LWA at E; I_E^-1 a constant),
-    b^r = [g - alpha x c - w x (w x c); alpha], alpha = -I_c^-1 (w x I_c w), c = R_e com,
-    I_c = R_e I_com R_e^T (the acceleration of E's origin at f^r - f^c = 0: gravity and
-    velocity products; Newton-Euler about the com), and
-    f^r = (Phi^r)^-1 (S1 u_m - b^r) + T2 u_f = X I_E X^T (S1 u_m - b^r) + T2 u_f (6, N and
-    N m, LWA at E): the wrench the spring and damper must transmit to E.
-    """
+    f_r: cs.SX
+    Phi: cs.SX
+    b_r: cs.SX
+    T1: cs.SX
+    S2: cs.SX
+    Phi_22: cs.SX
+    pivot_ratio: cs.SX
+
+
+def wrist_inputs(sig: Signature, task: Task) -> tuple[cs.SX, ...]:
+    """Declare wrist_control's inputs R_e, v_r, S1, T2, u_m, u_f on ``sig``."""
     free, d = _dims(task)
+    return (sig.input("R_e", 3, 3, PORT_R_E), sig.input("v_r", 6, PORT_V_E),
+            sig.input("S1", 6, free, PORT_S1), sig.input("T2", 6, d, PORT_T2),
+            sig.input("u_m", free, Port(_ON_S1, "u_m", "(13), 004",
+                                        "motion control signal (6-d): commands a1^r",
+                                        frame="coordinates on the columns of S1")),
+            sig.input("u_f", d, Port(_ON_T2_F, "u_f", "(13), 004",
+                                     "force control signal (d): commands f2^c + "
+                                     "(Phi22^r)^-1 a2^r",
+                                     frame="coordinates on the columns of T2")))
+
+
+def wrist_law(task: Task, R: cs.SX, v: cs.SX, S1: cs.SX, T2: cs.SX, u_m: cs.SX, u_f: cs.SX
+              ) -> WristLaw:
+    """(13) of 004 on the end effector B^r of Fig. 3(b), one rigid body of inertia I_E
+    (``[robot.wrist]``, E coordinates): Phi^r = X I_E^-1 X^T, X = diag(R_e, R_e);
+    b^r = [g - alpha x c - w x (w x c); alpha], alpha = -I_c^-1 (w x I_c w), c = R_e com,
+    I_c = R_e I_com R_e^T; f^r = X I_E X^T (S1 u_m - b^r) + T2 u_f (6, N and N m, LWA at E)."""
     wrist = task.wrist
     if wrist is None:
         raise ValueError(f"task '{task.name}' has no [robot.wrist] table")
-    sig = Signature("wrist_control")
-    R = sig.input("R_e", 3, 3, PORT_R_E)
-    v = sig.input("v_r", 6, PORT_V_E)
-    S1 = sig.input("S1", 6, free, PORT_S1)
-    T2 = sig.input("T2", 6, d, PORT_T2)
-    u_m = sig.input("u_m", free, Port(_ON_S1, "u_m", "(13), 004",
-                                      "motion control signal (6-d): commands a1^r",
-                                      frame="coordinates on the columns of S1"))
-    u_f = sig.input("u_f", d, Port(_ON_T2_F, "u_f", "(13), 004",
-                                   "force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r",
-                                   frame="coordinates on the columns of T2"))
-    inertia = wrist.spatial_inertia()
-    I_E = np.asarray(inertia.matrix())
+    I_E = np.asarray(wrist.spatial_inertia().matrix())
     X = cs.diagcat(R, R)
     I_lwa = cs.mtimes(X, cs.mtimes(sx(I_E), X.T))
     Phi = cs.mtimes(X, cs.mtimes(sx(np.linalg.inv(I_E)), X.T))
@@ -286,20 +298,134 @@ def build_wrist_control(task: Task) -> Derived:
     b_r = cs.vertcat(g - cross(alpha, c) - cross(w, cross(w, c)), alpha)
     T1, S2, pivot = special_basis(S1, T2, Phi, cs.mtimes(I_lwa, S1))
     f_r = cs.mtimes(I_lwa, cs.mtimes(S1, u_m) - b_r) + cs.mtimes(T2, u_f)
-    sig.output("f_r", f_r, Port(_F, "f^r", "(13), 004", "wrench the spring and damper "
-                                "transmit to the end effector E", frame=_AT_E))
-    sig.output("Phi_r", Phi, Port(_PHI, "Φ^r", "(1), 004, Fig. 3b", "inverse of the end "
-                                  "effector's rigid-body inertia, X I_E^-1 X^T", frame=_AT_E))
-    sig.output("b_r", b_r, Port(_A, "b^r", "(1), 004, Fig. 3b", "end effector's acceleration "
-                                "under gravity and velocity products alone", frame=_AT_E))
-    sig.output("T1", T1, PORT_T1)
-    sig.output("S2", S2, PORT_S2)
-    sig.output("Phi_22_r", cs.mtimes(T2.T, cs.mtimes(Phi, T2)),
-               Port("per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a "
-                    "couple), 1/(kg m^2) (two couples)", "Φ_22^r",
-                    "(15), 004", "T2^T Phi^r T2 (d x d)",
+    return WristLaw(f_r, Phi, b_r, T1, S2, cs.mtimes(T2.T, cs.mtimes(Phi, T2)), pivot)
+
+
+PORT_PHI_22_R = Port("per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a "
+                     "couple), 1/(kg m^2) (two couples)", "Φ_22^r", "(15), 004",
+                     "T2^T Phi^r T2 (d x d)", frame="coordinates on the columns of T2")
+
+
+def wrist_outputs(sig: Signature, law: WristLaw) -> None:
+    """Declare wrist_control's outputs f_r, Phi_r, b_r, T1, S2, Phi_22_r on ``sig``."""
+    sig.output("f_r", law.f_r, Port(_F, "f^r", "(13), 004", "wrench the spring and damper "
+                                    "transmit to the end effector E", frame=_AT_E))
+    sig.output("Phi_r", law.Phi, Port(_PHI, "Φ^r", "(1), 004, Fig. 3b", "inverse of the end "
+                                      "effector's rigid-body inertia, X I_E^-1 X^T",
+                                      frame=_AT_E))
+    sig.output("b_r", law.b_r, Port(_A, "b^r", "(1), 004, Fig. 3b", "end effector's "
+                                    "acceleration under gravity and velocity products alone",
+                                    frame=_AT_E))
+    sig.output("T1", law.T1, PORT_T1)
+    sig.output("S2", law.S2, PORT_S2)
+    sig.output("Phi_22_r", law.Phi_22, PORT_PHI_22_R)
+
+
+def build_wrist_control(task: Task) -> Derived:
+    """wrist_control(R_e, v_r, S1, T2, u_m, u_f) -> (f_r, Phi_r, b_r, T1, S2, Phi_22_r,
+    pivot_ratio, orthogonality, rotation): the control law (13) of 004 for the end effector B^r
+    of Fig. 3(b) (Sec. 4), ``wrist_law``: f^r is the wrench the spring and damper must
+    transmit to E (the acceleration of E's origin at f^r - f^c = 0 is b^r: gravity and
+    velocity products; Newton-Euler about the com)."""
+    sig = Signature("wrist_control")
+    R, v, S1, T2, u_m, u_f = wrist_inputs(sig, task)
+    law = wrist_law(task, R, v, S1, T2, u_m, u_f)
+    wrist_outputs(sig, law)
+    sig.output("pivot_ratio", law.pivot_ratio, PORT_PIVOT_RATIO)
+    sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
+    sig.output("rotation", rotation_condition(R), PORT_ROTATION)
+    return sig.function()
+
+
+PORT_P_E = Port("m", "⁰p_e", "p_world = R_e p_e + p", "position of the end-effector frame E's "
+                "origin (3, world)")
+PORT_F_R_MEAS = Port(_F, "f^r", "(W): -Jlog6^T K xi - D nu", "the wrist sensor's reading: the "
+                     "wrench the spring and damper transmit to E", frame=_AT_E)
+PORT_A_R_PREV = Port(_A, "a^r", "(1), 004", "E's acceleration at the previous sample (an "
+                     "accelerometer on E; zero at the first): its T2^T part is the "
+                     "feed-forward along S2", frame=_AT_E)
+_GAIN_I = "the flange servo a_F = a_ff + k_v,i (v_F,d - v_F) + k_p,i e_F"
+
+
+def build_wrist_tick(task: Task) -> Derived:
+    """wrist_tick(q, q_dot, R_e, v_r, S1, T2, u_m, u_f, p_e, f_r_meas, a_r_prev, k_p, k_v,
+    tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, xi_d, oMF_d,
+    a_F, u_m_real, u_f_real, pivot_ratio, orthogonality, rotation): a whole tick of Fig. 3(b)
+    from the measurements to the arm's torques on one evaluation of the arm's model:
+
+    1. the law (13) on E (``wrist_law``): f^r_cmd, the wrench the spring must transmit;
+    2. the static deflection xi_d with -Jlog6(exp xi_d)^T K xi_d = X^T f^r_cmd (E axes, three
+       fixed-point steps, ``static_deflection``) and the flange pose F_d = E exp(xi_d)^-1;
+    3. the flange servo a_F = a_ff + k_v (v_F,d - J q_dot) + k_p e_F, v_F,d and a_ff E's twist
+       and acceleration carried rigidly to F_d (a^r = S1 u_m + S2 T2^T a_r_prev: (14) along S1,
+       the accelerometer along S2), e_F = [p_F,d - p_F; log3(R_F,d R_F^T)];
+    4. tau = J^T (Lambda_0 (a_F + J M^-1 h - J'q_dot) - f_F) + (1 - J^T Jbar^T) tau_0 at the
+       flange (the task's operational frame), f_F = -[f; n + (p_e - p_F) x f] the sensor's
+       reaction on the flange (f^r_meas = [f; n]), so that the flange's acceleration is a_F.
+
+    u_m_real = T1^T (Phi^r f^r_meas + b^r), u_f_real = S2^T f^r_meas + (Phi_22^r)^-1 T2^T b^r:
+    the commands that (14), (15) hold with for the wrench the spring transmits (the inverse of 13).
+    runtime.scenarios.wrist.wrist_push_scenario runs it; docs/004-dynamic-contact-model.md."""
+    wrist = task.wrist
+    if wrist is None:
+        raise ValueError(f"task '{task.name}' has no [robot.wrist] table")
+    robot = task.robot
+    sig = Signature("wrist_tick")
+    q = sig.input("q", robot.nq, PORT_Q)
+    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
+    R, v, S1, T2, u_m, u_f = wrist_inputs(sig, task)
+    p_e = sig.input("p_e", 3, PORT_P_E)
+    f_meas = sig.input("f_r_meas", 6, PORT_F_R_MEAS)
+    a_prev = sig.input("a_r_prev", 6, PORT_A_R_PREV)
+    k_p = sig.input("k_p", 1, Port("1/s^2", "k_p,i", _GAIN_I, "stiffness gain of the flange "
+                                   "servo (> 0)", checks=("positive",)))
+    k_v = sig.input("k_v", 1, Port("1/s", "k_v,i", _GAIN_I, "damping gain of the flange servo "
+                                   "(> 0)", checks=("positive",)))
+    tau_0 = sig.input("tau_0", robot.nv, PORT_TAU_0)
+    law = wrist_law(task, R, v, S1, T2, u_m, u_f)
+    # 2. the deflection that transmits f^r_cmd, and the flange pose F_d = E exp(xi_d)^-1
+    xi_d = static_deflection(cs.vertcat(cs.mtimes(R.T, law.f_r[:3]),
+                                        cs.mtimes(R.T, law.f_r[3:])), wrist.K)
+    R_x, p_x = exp6(xi_d)
+    R_Fd = cs.mtimes(R, R_x.T)
+    p_Fd = p_e - cs.mtimes(R_Fd, p_x)
+    # 3. the flange servo, E's motion carried rigidly to F_d
+    r = p_Fd - p_e
+    w = v[3:]
+    v_Fd = cs.vertcat(v[:3] + cross(w, r), w)
+    a_e = cs.mtimes(S1, u_m) + cs.mtimes(law.S2, cs.mtimes(T2.T, a_prev))
+    a_ff = cs.vertcat(a_e[:3] + cross(a_e[3:], r) + cross(w, cross(w, r)), a_e[3:])
+    sym = SymbolicRobot(robot, q)
+    osp = operational_space(sym, q_dot)
+    oMf = sym.frame_placement()
+    e_F = cs.vertcat(p_Fd - oMf.p, log3(cs.mtimes(R_Fd, oMf.R.T)))
+    a_F = a_ff + k_v * (v_Fd - cs.mtimes(osp.J, q_dot)) + k_p * e_F
+    # 4. computed torque at the flange, the sensor's reaction compensated
+    f, n = f_meas[:3], f_meas[3:]
+    f_F = -cs.vertcat(f, n + cross(p_e - oMf.p, f))
+    tau = osp.torque(osp.lambda_times(a_F + osp.bias) - f_F, tau_0)
+    torque_command(sig, task, q, q_dot, tau,
+                   Port("N m|N", "τ", "τ = Jᵀ (Λ_0 (a_F + J M⁻¹ h − J̇ q̇) − f_F) + "
+                        "(1 − Jᵀ J̄ᵀ) τ_0, Fig. 3b, 004", "the arm's joint torque command"))
+    wrist_outputs(sig, law)
+    sig.output("xi_d", xi_d, Port("m, rad", "ξ_d", "−Jlog6(exp ξ_d)ᵀ K ξ_d = Xᵀ f^r",
+                                  "the spring's deflection that transmits f^r at rest",
+                                  frame="end-effector axes, log6 of F^-1 E, linear first"))
+    sig.output("oMF_d", Placement(R_Fd, p_Fd).homogeneous(),
+               Port("m (translation), 1 (rotation)", "⁰M_F,d", "M_F,d = M_E exp(ξ_d)⁻¹",
+                    "the flange pose that transmits f^r (4 x 4 homogeneous)"))
+    sig.output("a_F", a_F, Port(_A, "a_F", _GAIN_I, "the flange acceleration the computed "
+                                "torque realises", frame=LWA))
+    sig.output("u_m_real", cs.mtimes(law.T1.T, cs.mtimes(law.Phi, f_meas) + law.b_r),
+               Port(_ON_S1, "u_m*", "u_m* = T1ᵀ (Φ^r f^r + b^r), (13) inverted",
+                    "the motion command (14) the measured f^r realises",
+                    frame="coordinates on the columns of S1"))
+    sig.output("u_f_real", cs.mtimes(law.S2.T, f_meas)
+               + Cholesky(law.Phi_22).solve(cs.mtimes(T2.T, law.b_r)),
+               Port(_ON_T2_F, "u_f*", "u_f* = S2ᵀ f^r + (Φ22^r)⁻¹ T2ᵀ b^r, (13) inverted",
+                    "the force command (15) the measured f^r realises",
                     frame="coordinates on the columns of T2"))
-    sig.output("pivot_ratio", pivot, PORT_PIVOT_RATIO)
+    sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, law.pivot_ratio), PORT_PIVOT_RATIO)
     sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
     sig.output("rotation", rotation_condition(R), PORT_ROTATION)
     return sig.function()
@@ -313,4 +439,5 @@ DERIVATIONS = (
     Derivation("unknown_env_control", build_unknown_env_control, __name__,
                requires_contact("unknown_env_control")),
     Derivation("wrist_control", build_wrist_control, __name__, requires_wrist("wrist_control")),
+    Derivation("wrist_tick", build_wrist_tick, __name__, requires_wrist("wrist_tick")),
 )

@@ -7,7 +7,7 @@
 #define PANDA_WRIST_PUSH_H
 
 /*
- * panda_wrist_push: typed C99 interface of the generated functions (dynamics, wrist_control).
+ * panda_wrist_push: typed C99 interface of the generated functions (dynamics, wrist_control, wrist_tick).
  *
  * Use: fill a <fn>_in struct, call <fn>_eval(&in, &out, &work), check the returned status.
  * Every array is dense and column-major (entry (i, j) of an r x c matrix at [i + r * j]).
@@ -30,6 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_wrist_push_dynamics_eval           <= 1312 bytes
  *   panda_wrist_push_wrist_control_eval      <= 1296 bytes
+ *   panda_wrist_push_wrist_tick_eval         <= 3312 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_WRIST_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -125,6 +126,7 @@ extern "C" {
 #define PANDA_WRIST_PUSH_NAME "panda_wrist_push"
 #define PANDA_WRIST_PUSH_DYNAMICS_AVAILABLE 1  /* panda_wrist_push_dynamics_eval */
 #define PANDA_WRIST_PUSH_WRIST_CONTROL_AVAILABLE 1  /* panda_wrist_push_wrist_control_eval */
+#define PANDA_WRIST_PUSH_WRIST_TICK_AVAILABLE 1  /* panda_wrist_push_wrist_tick_eval */
 
 /* ---- Sizes ---- */
 #define PANDA_WRIST_PUSH_NQ 7  /* configuration entries (Pinocchio layout) */
@@ -329,6 +331,180 @@ int panda_wrist_push_wrist_control_eval(const panda_wrist_push_wrist_control_in*
 int panda_wrist_push_wrist_control_eval_batch(long n, const panda_wrist_push_wrist_control_in* in, panda_wrist_push_wrist_control_out* out, panda_wrist_push_wrist_control_workspace* work, int* status);
 /* sizeof of panda_wrist_push_wrist_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_wrist_push_wrist_control_sizeof(int which);
+
+/* ==== panda_wrist_push_wrist_tick(q, q_dot, R_e, v_r, S1, T2, u_m, u_f, p_e, f_r_meas, a_r_prev, k_p, k_v, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, xi_d, oMF_d, a_F, u_m_real, u_f_real, pivot_ratio, orthogonality, rotation) ====
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 3312 bytes.
+ *
+ * Inputs:
+ *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
+ *   q_dot[7] joint velocity (nv)
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
+ *   R_e[3x3, column-major] orientation of the end-effector frame E (3 x 3, world axes; E = the operational frame F at the wrist's rest)
+ *       unit 1; symbol ^0R_e; p_world = R p_e + p
+ *   v_r[6] end-effector twist (6): velocity of E's origin and angular velocity, world axes
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first; symbol v^r; [v; omega] of E
+ *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_1 = S^c; (3), 004
+ *   T2[6] constraint directions (6 x d), S1^T T2 = 0
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_2 = (S^c)^^perp; Sec. 5, 004
+ *   u_m[5] motion control signal (6-d): commands a1^r
+ *       unit per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom; frame: coordinates on the columns of S1; symbol u_m; (13), 004
+ *   u_f[1] force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r
+ *       unit per column of T2: N for a force, N m for a couple direction; frame: coordinates on the columns of T2; symbol u_f; (13), 004
+ *   p_e[3] position of the end-effector frame E's origin (3, world)
+ *       unit m; symbol ^0p_e; p_world = R_e p_e + p
+ *   f_r_meas[6] the wrist sensor's reading: the wrench the spring and damper transmit to E
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first; symbol f^r; (W): -Jlog6^T K xi - D nu
+ *   a_r_prev[6] E's acceleration at the previous sample (an accelerometer on E; zero at the first): its T2^T part is the feed-forward along S2
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first; symbol a^r; (1), 004
+ *   k_p[1] stiffness gain of the flange servo (> 0)
+ *       unit 1/s^2; symbol k_p,i; the flange servo a_F = a_ff + k_v,i (v_F,d - v_F) + k_p,i e_F
+ *       checked: positive
+ *   k_v[1] damping gain of the flange servo (> 0)
+ *       unit 1/s; symbol k_v,i; the flange servo a_F = a_ff + k_v,i (v_F,d - v_F) + k_p,i e_F
+ *       checked: positive
+ *   tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms)
+ *       unit N m|N; symbol tau_0; tau = J^T f + (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda_0, (21), 000
+ * Outputs:
+ *   tau[7] the arm's joint torque command
+ *       unit N m|N; symbol tau; tau = J^T (Lambda_0 (a_F + J M^-1 h - J_dot q_dot) - f_F) + (1 - J^T J_bar^T) tau_0, Fig. 3b, 004
+ *       checked: saturate
+ *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
+ *   tau_unsaturated[7] the torque command before the effort (and rate) limits
+ *       unit N m|N; symbol tau; the law's torque before saturation
+ *   tau_safe[7] safe torque: gravity compensation and joint damping; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
+ *       checked: safe
+ *   f_r[6] wrench the spring and damper transmit to the end effector E
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first; symbol f^r; (13), 004
+ *   Phi_r[6x6, column-major] inverse of the end effector's rigid-body inertia, X I_E^-1 X^T
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first; symbol Phi^r; (1), 004, Fig. 3b
+ *   b_r[6] end effector's acceleration under gravity and velocity products alone
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the end-effector frame E, linear first; symbol b^r; (1), 004, Fig. 3b
+ *   T1[6x5, column-major] Phi^-1 S1 (S1^T Phi^-1 S1)^-1: force basis with T1^T S1 = 1
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_1; T_1 = Phi^-1 S_1 (S_1^T Phi^-1 S_1)^-1, Sec. 5, 004
+ *   S2[6] Phi T2 (T2^T Phi T2)^-1: motion basis with T2^T S2 = 1
+ *       unit 1, 1/m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol S_2; S_2 = Phi T_2 (T_2^T Phi T_2)^-1, Sec. 5, 004
+ *   Phi_22_r[1] T2^T Phi^r T2 (d x d)
+ *       unit per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a couple), 1/(kg m^2) (two couples); frame: coordinates on the columns of T2; symbol Phi_22^r; (15), 004
+ *   xi_d[6] the spring's deflection that transmits f^r at rest
+ *       unit m, rad; frame: end-effector axes, log6 of F^-1 E, linear first; symbol xi_d; -Jlog6(exp xi_d)^T K xi_d = X^T f^r
+ *   oMF_d[4x4, column-major] the flange pose that transmits f^r (4 x 4 homogeneous)
+ *       unit m (translation), 1 (rotation); symbol ^0M_F,d; M_F,d = M_E exp(xi_d)^-1
+ *   a_F[6] the flange acceleration the computed torque realises
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol a_F; the flange servo a_F = a_ff + k_v,i (v_F,d - v_F) + k_p,i e_F
+ *   u_m_real[5] the motion command (14) the measured f^r realises
+ *       unit per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom; frame: coordinates on the columns of S1; symbol u_m*; u_m* = T1^T (Phi^r f^r + b^r), (13) inverted
+ *   u_f_real[1] the force command (15) the measured f^r realises
+ *       unit per column of T2: N for a force, N m for a couple direction; frame: coordinates on the columns of T2; symbol u_f*; u_f* = S2^T f^r + (Phi22^r)^-1 T2^T b^r, (13) inverted
+ *   pivot_ratio[1] smallest relative Cholesky pivot; below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices
+ *       checked: pivot
+ *   orthogonality[1] S1^T T2 = 0 (Sec. 5, 004; T2 inside span(S1) fails it): the tolerance less the largest cosine between a column of S1 and one of T2; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |S1_i^T T2_j| / (|S1_i| |T2_j|)
+ *       checked: condition
+ *   rotation[1] R_e is a rotation: the tolerance less its largest departure from R^T R = 1, det R = 1; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; UNIT_NORM_TOLERANCE - max(max_ij |(R^T R - 1)_ij|, |det R - 1|)
+ *       checked: condition
+ */
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_Q_LEN 7
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_Q_DOT_LEN 7
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_R_E_LEN 9
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_R_E_ROWS 3
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_R_E_COLS 3
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_V_R_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_S1_LEN 30
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_S1_ROWS 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_S1_COLS 5
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_T2_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_U_M_LEN 5
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_U_F_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_P_E_LEN 3
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_F_R_MEAS_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_A_R_PREV_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_K_P_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_K_V_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_IN_TAU_0_LEN 7
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_TAU_LEN 7
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_TAU_UNSATURATED_LEN 7
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_TAU_SAFE_LEN 7
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_F_R_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_PHI_R_LEN 36
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_PHI_R_ROWS 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_PHI_R_COLS 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_B_R_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_T1_LEN 30
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_T1_ROWS 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_T1_COLS 5
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_S2_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_PHI_22_R_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_XI_D_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_OMF_D_LEN 16
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_OMF_D_ROWS 4
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_OMF_D_COLS 4
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_A_F_LEN 6
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_U_M_REAL_LEN 5
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_U_F_REAL_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_ORTHOGONALITY_LEN 1
+#define PANDA_WRIST_PUSH_WRIST_TICK_OUT_ROTATION_LEN 1
+typedef struct {
+  casadi_real q[PANDA_WRIST_PUSH_WRIST_TICK_IN_Q_LEN];
+  casadi_real q_dot[PANDA_WRIST_PUSH_WRIST_TICK_IN_Q_DOT_LEN];
+  casadi_real R_e[PANDA_WRIST_PUSH_WRIST_TICK_IN_R_E_LEN];
+  casadi_real v_r[PANDA_WRIST_PUSH_WRIST_TICK_IN_V_R_LEN];
+  casadi_real S1[PANDA_WRIST_PUSH_WRIST_TICK_IN_S1_LEN];
+  casadi_real T2[PANDA_WRIST_PUSH_WRIST_TICK_IN_T2_LEN];
+  casadi_real u_m[PANDA_WRIST_PUSH_WRIST_TICK_IN_U_M_LEN];
+  casadi_real u_f[PANDA_WRIST_PUSH_WRIST_TICK_IN_U_F_LEN];
+  casadi_real p_e[PANDA_WRIST_PUSH_WRIST_TICK_IN_P_E_LEN];
+  casadi_real f_r_meas[PANDA_WRIST_PUSH_WRIST_TICK_IN_F_R_MEAS_LEN];
+  casadi_real a_r_prev[PANDA_WRIST_PUSH_WRIST_TICK_IN_A_R_PREV_LEN];
+  casadi_real k_p[PANDA_WRIST_PUSH_WRIST_TICK_IN_K_P_LEN];
+  casadi_real k_v[PANDA_WRIST_PUSH_WRIST_TICK_IN_K_V_LEN];
+  casadi_real tau_0[PANDA_WRIST_PUSH_WRIST_TICK_IN_TAU_0_LEN];
+} panda_wrist_push_wrist_tick_in;
+typedef struct {
+  casadi_real tau[PANDA_WRIST_PUSH_WRIST_TICK_OUT_TAU_LEN];
+  casadi_real tau_unsaturated[PANDA_WRIST_PUSH_WRIST_TICK_OUT_TAU_UNSATURATED_LEN];
+  casadi_real tau_safe[PANDA_WRIST_PUSH_WRIST_TICK_OUT_TAU_SAFE_LEN];
+  casadi_real f_r[PANDA_WRIST_PUSH_WRIST_TICK_OUT_F_R_LEN];
+  casadi_real Phi_r[PANDA_WRIST_PUSH_WRIST_TICK_OUT_PHI_R_LEN];
+  casadi_real b_r[PANDA_WRIST_PUSH_WRIST_TICK_OUT_B_R_LEN];
+  casadi_real T1[PANDA_WRIST_PUSH_WRIST_TICK_OUT_T1_LEN];
+  casadi_real S2[PANDA_WRIST_PUSH_WRIST_TICK_OUT_S2_LEN];
+  casadi_real Phi_22_r[PANDA_WRIST_PUSH_WRIST_TICK_OUT_PHI_22_R_LEN];
+  casadi_real xi_d[PANDA_WRIST_PUSH_WRIST_TICK_OUT_XI_D_LEN];
+  casadi_real oMF_d[PANDA_WRIST_PUSH_WRIST_TICK_OUT_OMF_D_LEN];
+  casadi_real a_F[PANDA_WRIST_PUSH_WRIST_TICK_OUT_A_F_LEN];
+  casadi_real u_m_real[PANDA_WRIST_PUSH_WRIST_TICK_OUT_U_M_REAL_LEN];
+  casadi_real u_f_real[PANDA_WRIST_PUSH_WRIST_TICK_OUT_U_F_REAL_LEN];
+  casadi_real pivot_ratio[PANDA_WRIST_PUSH_WRIST_TICK_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_WRIST_PUSH_WRIST_TICK_OUT_ORTHOGONALITY_LEN];
+  casadi_real rotation[PANDA_WRIST_PUSH_WRIST_TICK_OUT_ROTATION_LEN];
+} panda_wrist_push_wrist_tick_out;
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_wrist_push_wrist_tick_in flushed;  /* the inputs with |x| < PANDA_WRIST_PUSH_TINY_INPUT read as 0, when any is */
+  const casadi_real* arg[14];
+  casadi_real* res[17];
+  casadi_int iw[1];
+  casadi_real w[451];
+} panda_wrist_push_wrist_tick_workspace;
+/* Evaluate once; returns a PANDA_WRIST_PUSH_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
+int panda_wrist_push_wrist_tick_eval(const panda_wrist_push_wrist_tick_in* in, panda_wrist_push_wrist_tick_out* out, panda_wrist_push_wrist_tick_workspace* work);
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_WRIST_PUSH_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_WRIST_PUSH_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
+   returns PANDA_WRIST_PUSH_STATUS_NULL_POINTER. */
+int panda_wrist_push_wrist_tick_eval_batch(long n, const panda_wrist_push_wrist_tick_in* in, panda_wrist_push_wrist_tick_out* out, panda_wrist_push_wrist_tick_workspace* work, int* status);
+/* sizeof of panda_wrist_push_wrist_tick_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
+size_t panda_wrist_push_wrist_tick_sizeof(int which);
 
 #ifdef __cplusplus
 } /* extern "C" */

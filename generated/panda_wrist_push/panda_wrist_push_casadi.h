@@ -65,6 +65,42 @@ int panda_wrist_push_wrist_control_work_bytes(casadi_int *sz_arg, casadi_int* sz
 #define panda_wrist_push_wrist_control_SZ_RES 9
 #define panda_wrist_push_wrist_control_SZ_IW 0
 #define panda_wrist_push_wrist_control_SZ_W 0
+int panda_wrist_push_wrist_tick(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_wrist_push_wrist_tick_checkout(void);
+void panda_wrist_push_wrist_tick_release(int mem);
+void panda_wrist_push_wrist_tick_incref(void);
+void panda_wrist_push_wrist_tick_decref(void);
+casadi_int panda_wrist_push_wrist_tick_n_in(void);
+casadi_int panda_wrist_push_wrist_tick_n_out(void);
+casadi_real panda_wrist_push_wrist_tick_default_in(casadi_int i);
+const char* panda_wrist_push_wrist_tick_name_in(casadi_int i);
+const char* panda_wrist_push_wrist_tick_name_out(casadi_int i);
+const casadi_int* panda_wrist_push_wrist_tick_sparsity_in(casadi_int i);
+const casadi_int* panda_wrist_push_wrist_tick_sparsity_out(casadi_int i);
+int panda_wrist_push_wrist_tick_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_wrist_push_wrist_tick_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_wrist_push_wrist_tick_SZ_ARG 14
+#define panda_wrist_push_wrist_tick_SZ_RES 17
+#define panda_wrist_push_wrist_tick_SZ_IW 0
+#define panda_wrist_push_wrist_tick_SZ_W 0
+int panda_wrist_push_wrist_tick_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_wrist_push_wrist_tick_safe_checkout(void);
+void panda_wrist_push_wrist_tick_safe_release(int mem);
+void panda_wrist_push_wrist_tick_safe_incref(void);
+void panda_wrist_push_wrist_tick_safe_decref(void);
+casadi_int panda_wrist_push_wrist_tick_safe_n_in(void);
+casadi_int panda_wrist_push_wrist_tick_safe_n_out(void);
+casadi_real panda_wrist_push_wrist_tick_safe_default_in(casadi_int i);
+const char* panda_wrist_push_wrist_tick_safe_name_in(casadi_int i);
+const char* panda_wrist_push_wrist_tick_safe_name_out(casadi_int i);
+const casadi_int* panda_wrist_push_wrist_tick_safe_sparsity_in(casadi_int i);
+const casadi_int* panda_wrist_push_wrist_tick_safe_sparsity_out(casadi_int i);
+int panda_wrist_push_wrist_tick_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_wrist_push_wrist_tick_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_wrist_push_wrist_tick_safe_SZ_ARG 2
+#define panda_wrist_push_wrist_tick_safe_SZ_RES 1
+#define panda_wrist_push_wrist_tick_safe_SZ_IW 0
+#define panda_wrist_push_wrist_tick_safe_SZ_W 0
 void panda_wrist_push__casadi_version(int* major, int* minor, int* patch);
 int panda_wrist_push__casadi_int_size(void);
 int panda_wrist_push__casadi_real_size(void);

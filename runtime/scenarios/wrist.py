@@ -5,7 +5,9 @@ the end effector E on its spring and damper (``WristPlant``, task ``panda_wrist_
 generated ``wrist_control`` evaluates the law (13) with Phi^r = E's inverse rigid-body inertia
 and b^r = E's gravity and velocity-product acceleration, and gives the wrench f^r_cmd that the
 spring and damper must transmit to E. The arm produces it (the inner loop, the arm's own
-control, 1 kHz like the outer one):
+control, 1 kHz like the outer one), and the generated ``wrist_tick`` runs the whole tick, law
+and inner loop, on one evaluation of the arm's model (``inner_loop`` is the same in numpy on
+the generated ``wrist_control`` and ``dynamics``, its reference):
 
 1. the deflection xi_d with -Jlog6(exp xi_d)^T K xi_d = f^r_cmd (E axes; the static spring,
    three fixed-point steps from -K^-1 f^r_cmd), hence the flange pose F_d = E exp(xi_d)^-1;
@@ -13,7 +15,7 @@ control, 1 kHz like the outer one):
    twist and acceleration (the latter one sample old: an accelerometer on E) carried rigidly to
    F_d, e_F = [p_F,d - p_F; log3(R_F,d R_F^T)];
 3. tau = J^T Lambda (a_F - Jdot qdot + J M^-1 h) - J^T f_F + (1 - J^T Jbar^T)(-5 qdot) from the
-   generated ``dynamics`` at the flange, f_F the wrench the sensor pushes on the flange (so
+   arm's model at the flange, f_F the wrench the sensor pushes on the flange (so
    that the flange's acceleration is a_F whatever the wrist does).
 
 The end effector then feels the realised f^r (the sensor's reading), not f^r_cmd; the realised
@@ -40,17 +42,71 @@ from .common import Log, pose_error, reference_configuration, relative
 from .contact import vertices_of
 from .plots import pyplot, save_figure, suptitle
 
-INNER_KP, INNER_KD = 4.0e4, 4.0e2  # 1/s^2, 1/s: the flange servo (200 rad/s, critically damped)
+INNER_KP, INNER_KV = 4.0e4, 4.0e2  # 1/s^2, 1/s: the flange servo (200 rad/s, critically damped)
+
+
+def right_jacobian(xi: np.ndarray, terms: int = 40) -> np.ndarray:
+    """J_r(xi) = sum_k (-ad_xi)^k / (k + 1)! (6 x 6, xi = [v; w] linear first): exp(xi + d) =
+    exp(xi) exp(J_r d + o(d)), = pinocchio.Jexp6 = Jlog6(exp xi)^-1, by its power series (exact
+    to rounding for |w| < 4 rad; pinocchio's closed form loses digits below 0.01 rad: 3.7e-10
+    at 1e-3 rad, |v| = 0.01)."""
+    v, w = np.asarray(xi[:3], dtype=float), np.asarray(xi[3:], dtype=float)
+    ad = np.block([[pin.skew(w), pin.skew(v)], [np.zeros((3, 3)), pin.skew(w)]])
+    J, power, factorial = np.zeros((6, 6)), np.eye(6), 1.0
+    for k in range(terms):
+        factorial *= k + 1
+        J += power / factorial
+        power = -power @ ad
+    return J
 
 
 def deflection_for(w: np.ndarray, K: np.ndarray, steps: int = 3) -> np.ndarray:
     """xi with -Jlog6(exp xi)^T K xi = w (6, E axes): the spring's deflection that transmits
-    the wrench w to E at rest (fixed point from -K^-1 w; Jlog6 = 1 + O(|xi|))."""
+    the wrench w to E at rest (fixed point from -K^-1 w, xi = -K^-1 Jlog6(exp xi)^-T w =
+    -K^-1 J_r(xi)^T w; Jlog6 = 1 + O(|xi|))."""
     xi = -np.linalg.solve(K, w)
     for _ in range(steps):
-        J = pin.Jlog6(pin.exp6(xi))
-        xi = -np.linalg.solve(K, np.linalg.solve(J.T, w))
+        xi = -np.linalg.solve(K, right_jacobian(xi).T @ w)
     return xi
+
+
+def inner_loop(module: GeneratedModule, K: np.ndarray, q: np.ndarray, q_dot: np.ndarray,
+               oMe: pin.SE3, v_r: np.ndarray, f_r_meas: np.ndarray, a_r_prev: np.ndarray,
+               S1: np.ndarray, T2: np.ndarray, u_m: np.ndarray, u_f: np.ndarray,
+               k_p: float = INNER_KP, k_v: float = INNER_KV, tau_0: np.ndarray | None = None
+               ) -> dict[str, np.ndarray]:
+    """The arm's inner loop of Fig. 3(b) (module docstring, steps 1-3) in numpy on the generated
+    ``wrist_control`` and ``dynamics``: the reference of the generated ``wrist_tick``. E's
+    pose ``oMe``, twist ``v_r`` (LWA at E), the sensor's f^r (``f_r_meas``, LWA at E), E's
+    previous acceleration ``a_r_prev``; ``tau_0`` default -5 q_dot. Returns tau (nv), f_r
+    (f^r_cmd), xi_d, oMF_d (4 x 4), a_F, T1, S2 and Phi_22_r."""
+    tau_0 = -5.0 * q_dot if tau_0 is None else tau_0
+    R_e = oMe.rotation
+    law = module["wrist_control"](R_e=R_e, v_r=v_r, S1=S1, T2=T2, u_m=u_m, u_f=u_f)
+    f_cmd, S2 = law["f_r"], law["S2"].reshape(6, -1)
+    xi_d = deflection_for(np.concatenate([R_e.T @ f_cmd[:3], R_e.T @ f_cmd[3:]]), K)
+    oMF_d = oMe * pin.exp6(xi_d).inverse()
+    r = oMF_d.translation - oMe.translation
+    omega = v_r[3:]
+    v_Fd = np.concatenate([v_r[:3] + np.cross(omega, r), omega])
+    # E's acceleration: a1^r = u_m along S1 (14), the last sample's a2^r along S2
+    a_e = S1 @ u_m + S2 @ (T2.T @ a_r_prev)
+    a_ff = np.concatenate([a_e[:3] + np.cross(a_e[3:], r)
+                           + np.cross(omega, np.cross(omega, r)), a_e[3:]])
+    arm = module["dynamics"](q=q, q_dot=q_dot)
+    M, h, J = arm["M"], arm["h"], arm["J"]
+    e_F = pose_error(oMF_d.translation, oMF_d.rotation, arm["oMf"])
+    a_F = a_ff + k_v * (v_Fd - J @ q_dot) + k_p * e_F
+    M_inv_JT = np.linalg.solve(M, J.T)
+    Lambda = np.linalg.inv(J @ M_inv_JT)
+    J_bar = M_inv_JT @ Lambda
+    arm_to_e = oMe.translation - arm["oMf"][:3, 3]
+    f_F = -np.concatenate([f_r_meas[:3], f_r_meas[3:] + np.cross(arm_to_e, f_r_meas[:3])])
+    tau = (J.T @ (Lambda @ (a_F - arm["J_dot_q_dot"] + J @ np.linalg.solve(M, h)) - f_F)
+           + tau_0 - J.T @ (J_bar.T @ tau_0))
+    return {"tau": tau, "f_r": f_cmd, "xi_d": xi_d, "oMF_d": oMF_d.homogeneous, "a_F": a_F,
+            "T1": law["T1"], "S2": S2, "Phi_22_r": law["Phi_22_r"], "Phi_r": law["Phi_r"],
+            "b_r": law["b_r"]}
 
 
 def _basis(n: np.ndarray, position: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -73,15 +129,18 @@ def wrist_push_scenario(
     force_gain: float = 2.0,
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     inner_kp: float = INNER_KP,
-    inner_kd: float = INNER_KD,
+    inner_kv: float = INNER_KV,
     q0: np.ndarray | None = None,
+    generated: bool = True,
 ) -> Log:
     """Run 004's push with the end effector of ``task``'s [robot.wrist] on the plate
     ``environment`` (unknown to the controller): E slides +-5 cm at 3 rad/s with its
     orientation held, u_m = T1^T (a_d + kd (v_d - v^r) + kp e) in S1 coordinates,
     u_f = u_f_target(t) + force_gain * integral of (u_f_target - alpha) (the previous sample's
-    contact force), f^r_cmd from the generated ``wrist_control``, the arm's inner loop of the
-    module docstring (gains ``inner_kp``, ``inner_kd``). Starts at rest at q0 (default the
+    contact force), f^r_cmd and the arm's torque from the generated ``wrist_tick`` (the law and
+    the inner loop of the module docstring, gains ``inner_kp``, ``inner_kv``), or with
+    ``generated=False`` from ``wrist_control`` and ``inner_loop`` (numpy on ``dynamics``).
+    Logged besides: the tick's ``tau``. Starts at rest at q0 (default the
     robot's ``reference_configuration``) with the wrist deflected to transmit the first
     sample's f^r_cmd."""
     robot, wrist, contact = task.robot, task.wrist, task.contact
@@ -136,31 +195,19 @@ def wrist_push_scenario(
         if "alpha" in last:
             integral += dt * (f_d - float(last["alpha"][0]))
         u_f = np.array([f_d + force_gain * integral])
-        law = module["wrist_control"](R_e=R_e, v_r=ee.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f)
-        f_cmd, Phi, b_r = law["f_r"], law["Phi_r"], law["b_r"]
-        S2 = law["S2"].reshape(6, -1)
-        Phi22 = np.reshape(law["Phi_22_r"], (1, 1))
-        # inner loop: the arm servoes the flange to the pose that makes the spring transmit f_cmd
-        xi_d = deflection_for(np.concatenate([R_e.T @ f_cmd[:3], R_e.T @ f_cmd[3:]]), K)
-        oMF_d = ee.oMe * pin.exp6(xi_d).inverse()
-        r = oMF_d.translation - ee.oMe.translation
-        omega = ee.v[3:]
-        v_Fd = np.concatenate([ee.v[:3] + np.cross(omega, r), omega])
-        # E's acceleration: a1^r = u_m along S1 (14), the last sample's a2^r along S2
-        a_e = S1 @ u_m + S2 @ (T2.T @ last.get("a_r", np.zeros(6)))
-        a_ff = np.concatenate([a_e[:3] + np.cross(a_e[3:], r)
-                               + np.cross(omega, np.cross(omega, r)), a_e[3:]])
-        arm = module["dynamics"](q=q, q_dot=v)
-        M, h, J = arm["M"], arm["h"], arm["J"]
-        e_F = pose_error(oMF_d.translation, oMF_d.rotation, arm["oMf"])
-        a_F = a_ff + inner_kd * (v_Fd - J @ v) + inner_kp * e_F
-        M_inv_JT = np.linalg.solve(M, J.T)
-        Lambda = np.linalg.inv(J @ M_inv_JT)
-        J_bar = M_inv_JT @ Lambda
-        tau0 = -5.0 * v
-        tau_arm = (J.T @ (Lambda @ (a_F - arm["J_dot_q_dot"] + J @ np.linalg.solve(M, h))
-                          - ee.f_flange) + tau0 - J.T @ (J_bar.T @ tau0))
-        tau = np.concatenate([tau_arm, np.zeros(6)])
+        a_prev = last.get("a_r", np.zeros(6))
+        if generated:  # the whole tick in C: wrist_tick
+            out = module["wrist_tick"](q=q, q_dot=v, R_e=R_e, v_r=ee.v, S1=S1, T2=T2, u_m=u_m,
+                                       u_f=u_f, p_e=ee.oMe.translation, f_r_meas=ee.f_r,
+                                       a_r_prev=a_prev, k_p=np.array([inner_kp]),
+                                       k_v=np.array([inner_kv]), tau_0=-5.0 * v)
+        else:  # the same inner loop in numpy on wrist_control and dynamics
+            out = inner_loop(module, K, q, v, ee.oMe, ee.v, ee.f_r, a_prev, S1, T2, u_m, u_f,
+                             inner_kp, inner_kv)
+        f_cmd, Phi, b_r = out["f_r"], out["Phi_r"], out["b_r"]
+        S2 = out["S2"].reshape(6, -1)
+        Phi22 = np.reshape(out["Phi_22_r"], (1, 1))
+        tau = np.concatenate([out["tau"], np.zeros(6)])
         dyn = plant.solve(t, x, tau, stabilize=False)
         last["alpha"], last["a_r"] = dyn.alpha, dyn.frame_acceleration
         # (14), (15) with the realised f^r (the inverse of (13)) and with the commanded one
@@ -180,7 +227,8 @@ def wrist_push_scenario(
                 inner_combined_error=abs(float(u_f_real[0] - u_f[0])),
                 deflection=np.linalg.norm(plant.deflection(x)[:3]), f_r=f_r, f_r_cmd=f_cmd,
                 q=x.q.copy(), v=x.v.copy(), y=x.y.copy(), y_dot=x.y_dot.copy(), tau=tau,
-                integral=integral)
+                integral=integral, R_e=R_e, p_e=ee.oMe.translation.copy(), v_r=ee.v, S1=S1,
+                T2=T2, a_r_prev=a_prev)
         return tau
 
     simulate(plant, controller, state0, dt, duration)
@@ -268,5 +316,5 @@ def demo(root: Path, out: Path, duration: float = 1.2, settled: float = 0.6) -> 
     return path
 
 
-__all__ = ["INNER_KD", "INNER_KP", "PLATES", "deflection_for", "demo", "plot_wrist_push",
-           "wrist_push_scenario"]
+__all__ = ["INNER_KP", "INNER_KV", "PLATES", "deflection_for", "demo", "inner_loop",
+           "plot_wrist_push", "right_jacobian", "wrist_push_scenario"]
