@@ -347,15 +347,18 @@ FORCE_TARGET, FORCE_GAIN = 15.0, 2.0  # u_f = 15 N + 2 s^-1 * integral of (15 N 
 
 def _push_quantities(task, log):
     """From Pinocchio at the plant's q, v (not the generated model): T2 = [n; 0] (the tip is
-    the frame origin), S1 = null(T2^T), Phi^r = J M^-1 J^T, T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1
-    (004's special basis in numpy), the pose error e = [p_d - p; log3(R_d R^T)], the
-    controller's rate psi = v_d - J v, the log-rate forcing n (e' = psi + n, as for the rod)
-    and the robot's mass along the normal m_r = 1 / (T2^T Phi^r T2)."""
+    the frame origin), S1 = null(T2^T) (orthonormal), Phi^r = J M^-1 J^T, T1 = Phi^-1 S1
+    (S1^T Phi^-1 S1)^-1 and S2 = Phi T2 (T2^T Phi T2)^-1 (004's special basis in numpy), the
+    pose error e = [p_d - p; log3(R_d R^T)], the controller's rate psi = v_d - J v, the
+    log-rate forcing n (e' = psi + n, as for the rod) and the robot's mass along the normal
+    m_r = 1 / (T2^T Phi^r T2)."""
     robot = task.robot
     model, data, fid = robot.model, robot.model.createData(), robot.frame_id
     steps = len(log["t"])
-    T1, e, psi, n_log, m_r = (np.zeros((steps, 6, 5)), np.zeros((steps, 6)),
-                              np.zeros((steps, 6)), np.zeros((steps, 6)), np.zeros(steps))
+    T1, S1, S2, e, psi, n_log, m_r = (np.zeros((steps, 6, 5)), np.zeros((steps, 6, 5)),
+                                      np.zeros((steps, 6)), np.zeros((steps, 6)),
+                                      np.zeros((steps, 6)), np.zeros((steps, 6)),
+                                      np.zeros(steps))
     for k in range(steps):
         pin.computeAllTerms(model, data, log["q"][k], log["v"][k])
         pin.updateFramePlacements(model, data)
@@ -363,10 +366,11 @@ def _push_quantities(task, log):
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         T2 = pin.SE3(np.eye(3), oMf.rotation @ task.contact.positions[0]).act(
             pin.Force(task.contact.normals[0], np.zeros(3))).vector
-        S1 = null_space(T2[:, None])
+        S1[k] = null_space(T2[:, None])
         Phi = J @ np.linalg.solve(data.M, J.T)
-        PiS1 = np.linalg.solve(Phi, S1)
-        T1[k] = PiS1 @ np.linalg.inv(S1.T @ PiS1)
+        PiS1 = np.linalg.solve(Phi, S1[k])
+        T1[k] = PiS1 @ np.linalg.inv(S1[k].T @ PiS1)
+        S2[k] = Phi @ T2 / (T2 @ Phi @ T2)
         E = log["R_d"][k] @ oMf.rotation.T
         e[k] = np.concatenate([log["p_d"][k] - oMf.translation, pin.log3(E)])
         theta = J @ log["v"][k]
@@ -374,7 +378,7 @@ def _push_quantities(task, log):
         w_d, w = log["v_d"][k][3:], theta[3:]
         n_log[k, 3:] = pin.Jlog3(E) @ (E.T @ w_d - w) - (w_d - w)
         m_r[k] = 1.0 / (T2 @ Phi @ T2)
-    return T1, e, psi, n_log, m_r
+    return {"T1": T1, "S1": S1, "S2": S2, "e": e, "psi": psi, "n_log": n_log, "m_r": m_r}
 
 
 @pytest.fixture(scope="module")
@@ -385,34 +389,37 @@ def push_quantities(push_runs):
 
 def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs,
                                                                      push_quantities):
-    """004's claim, a1^r = u_m: in S1 coordinates (eps = T1^T e, eta = T1^T psi, T1(q) from
-    Pinocchio on the plant) the PD loop is eps' = eta + f_E, eta' = -k_p eps - k_v eta + f_V
-    with only the basis' own motion as forcing, f_E = T1^T n + T1'^T e, f_V = T1'^T psi (T1'
-    by central differences of the samples); the plate does not enter. The measured eps follows
-    the exact ZOH solution with those forcings held over each sample, on both plates (the
-    light one moves 1 cm), within G_e dE + G_v dV (``zoh_pd_gains``): dV <= J dt^2 / 2 +
-    1.25 (dt / 2) max |f_V(k+1) - f_V(k)| (holding f_V), J = 1.25 max |T1^T j| + |T1| |a_d'|
-    with j the plant's held-torque jerk (``held_torque_jerk``, x 1.25 within a sample as for
-    the rod) and |a_d'| <= w^3 amplitude;
-    dE <= J dt^3 / 6 + 1.25 (dt / 2) max |f_E(k+1) - f_E(k)|."""
+    """004's claim a1^r = u_m with u_m the S1 coordinates of the pose PD (push_scenario): in
+    orthonormal S1 coordinates (eps = S1^T e, eta = S1^T psi, S1 = null(T2^T) from Pinocchio
+    on the plant) a^r = S1 u_m + S2 a2 gives the PD loop eps' = eta + f_E,
+    eta' = -k_p eps - k_v eta + f_V with f_E = S1^T n + S1'^T e, f_V = S1'^T psi - S1^T S2 a2:
+    the plate enters only through its acceleration a2 = T2^T a^r (the tip rides it) along
+    S1^T S2, never through its deflection (which u_m = T1^T a_cmd let in: 7.1 mm). The measured
+    eps follows the exact ZOH solution with those forcings held over each sample, on both
+    plates, within G_e dE + G_v dV (``zoh_pd_gains``): dV <= J dt^2 / 2 + 1.25 (dt / 2)
+    max |f_V(k+1) - f_V(k)| (holding f_V), J = 1.25 max |S1^T j| + |S1| |a_d'| with j the
+    plant's held-torque jerk (``held_torque_jerk``, x 1.25 within a sample as for the rod)
+    and |a_d'| <= w^3 amplitude; dE <= J dt^3 / 6 + 1.25 (dt / 2) max |f_E(k+1) - f_E(k)|."""
     task = load_task(ROOT / "tasks" / "panda_push.toml")
     G_e, G_v = zoh_pd_gains(PUSH_KP, PUSH_KD, PUSH_DT)
     dt = PUSH_DT
     for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
-        T1, e, psi, n_log, _ = push_quantities[name]
-        eps = np.einsum("kij,ki->kj", T1, e)
-        T1_dot = np.gradient(T1, dt, axis=0)
-        f_E = np.einsum("kij,ki->kj", T1, n_log) + np.einsum("kij,ki->kj", T1_dot, e)
-        f_V = np.einsum("kij,ki->kj", T1_dot, psi)
-        predicted = zoh_pd_response(eps[0], T1[0].T @ psi[0], PUSH_KP, PUSH_KD, dt, len(eps),
+        pq = push_quantities[name]
+        S1, S2, e, psi = pq["S1"], pq["S2"], pq["e"], pq["psi"]
+        eps = np.einsum("kij,ki->kj", S1, e)
+        S1_dot = np.gradient(S1, dt, axis=0)
+        a2 = -log["a_r"][:, 2]  # T2^T a^r, T2 = [n; 0], n = (0, 0, -1)
+        f_E = np.einsum("kij,ki->kj", S1, pq["n_log"]) + np.einsum("kij,ki->kj", S1_dot, e)
+        f_V = (np.einsum("kij,ki->kj", S1_dot, psi)
+               - np.einsum("kij,ki->kj", S1, S2) * a2[:, None])
+        predicted = zoh_pd_response(eps[0], S1[0].T @ psi[0], PUSH_KP, PUSH_KD, dt, len(eps),
                                     d=f_V, d_rate=f_E)
         plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
                              State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
                              environment)
         jerk = held_torque_jerk(plant, log, None)  # the absolute acceleration, as controlled
-        T1_norm = max(float(np.linalg.norm(T, 2)) for T in T1)
-        J = (1.25 * float(np.linalg.norm(np.einsum("kij,ki->kj", T1, jerk), axis=1).max())
-             + T1_norm * PUSH_W ** 3 * PUSH_AMP)
+        J = (1.25 * float(np.linalg.norm(np.einsum("kij,ki->kj", S1, jerk), axis=1).max())
+             + PUSH_W ** 3 * PUSH_AMP)
         change_V = float(np.linalg.norm(np.diff(f_V, axis=0), axis=1).max())
         change_E = float(np.linalg.norm(np.diff(f_E, axis=0), axis=1).max())
         dV = J * dt * dt / 2 + 1.25 * dt / 2 * change_V
@@ -425,6 +432,34 @@ def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs,
         assert gap <= bound, (name, gap, bound)
     logs = list(push_runs.values())
     assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 1e-3  # the plates do move differently
+
+
+def test_push_s1_coordinates_keep_the_deflection_out_of_the_path(push_runs, push_quantities):
+    """docs/004 "Closed loop": with u_m = T1^T a_cmd the loop drives T1^T e to 0, and since
+    e = S1 eps + T2 e_n with T1^T S1 = 1, that leaves eps = -T1^T T2 e_n: the plate's
+    deflection e_n (7.5 mm, which the force channel must allow) along the path. In S1
+    coordinates the deflection is invisible to the PD (S1^T T2 = 0). Measured on the light
+    plate after 0.5 s: the tangential path error stays below 0.05 mm on average (0.009 mm) and
+    the orientation error below 0.1 deg (0.037 deg), against the -T1^T T2 e_n the T1^T
+    command would settle at (> 5 mm, > 1.5 deg, computed here from the plant's T1 and e_n)."""
+    log, pq = push_runs["light soft plate"], push_quantities["light soft plate"]
+    late = log["t"] >= 0.5
+    n = np.array([0.0, 0.0, -1.0])
+    e_n = pq["e"][:, :3] @ n  # the deflection along T2 = [n; 0]
+    leak = -np.einsum("kij,i->kj", pq["T1"], np.concatenate([n, np.zeros(3)])) * e_n[:, None]
+    leak_path = np.einsum("kij,kj->ki", pq["S1"], leak)  # S1 eps back in 6D
+    path_leak = float(np.linalg.norm(leak_path[late, :3], axis=1).mean())
+    turn_leak = float(np.degrees(np.linalg.norm(leak_path[late, 3:], axis=1).mean()))
+    tangential = float(log["tangential_error"][late].mean())
+    turn = float(np.degrees(log["orientation_error"][late].max()))
+    record_error("panda_push", "S1 coordinates: mean tangential error after 0.5 s, m",
+                 tangential, int(late.sum()))
+    record_error("panda_push", "T1^T command's leak -T1^T T2 e_n (path), m", path_leak,
+                 int(late.sum()))
+    record_error("panda_push", "T1^T command's leak (orientation), deg", turn_leak,
+                 int(late.sum()))
+    assert tangential < 5e-5 and turn < 0.1, (tangential, turn)
+    assert path_leak > 5e-3 and turn_leak > 1.5, (path_leak, turn_leak)
 
 
 def _plate_prediction(environment, m_r, steps, target=FORCE_TARGET, force=True, s0=0.0,
@@ -478,7 +513,7 @@ def test_push_force_follows_the_prediction_of_15_on_each_plate(push_runs, push_q
     swings from 4.5 N to 20 N and is predicted to the bound."""
     task = load_task(ROOT / "tasks" / "panda_push.toml")
     for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
-        *_, m_r = push_quantities[name]
+        m_r = push_quantities[name]["m_r"]
         steps = len(log["t"])
         alpha_pred, s_pred = _plate_prediction(environment, m_r, steps)
         G_v = float(np.abs(_plate_prediction(environment, m_r, steps, 0.0, False, sd0=1.0)[0])

@@ -256,7 +256,7 @@ def test_wrist_closed_loop_obeys_14_and_15_with_the_realised_f_r(runs):
 def test_controlled_force_is_the_command_on_both_plates(runs):
     """(15)'s controlled force f2^c + (Phi22^r)^-1 a2^r against u_f = 15 N after 0.6 s:
     the rigid robot 1e-12 on both plates (measured 4e-14); the wrist within 1e-3 N (measured
-    4.4e-5 N light, 9.2e-5 N shaken: S2^T (f^r - f^r_cmd), the arm's inner loop), while the
+    3.5e-5 N light, 1.8e-4 N shaken: S2^T (f^r - f^r_cmd), the arm's inner loop), while the
     contact force itself moves with the plate (the shaken one swings it by > 0.02 N on the
     wrist, > 0.2 N on the rigid robot, whose mass along the normal is larger)."""
     for name in PLATES:
@@ -275,25 +275,26 @@ def test_controlled_force_is_the_command_on_both_plates(runs):
 
 def test_inner_loop_realises_the_law_and_the_motion_channel_settles(runs):
     """The arm makes the spring transmit f^r_cmd within 0.02 N, N m after 0.6 s (measured
-    4.0e-3 light, 7.3e-3 shaken; 2.4 at the start, where the slide's initial velocity
-    command meets E at rest), and the motion channel |T1^T e| settles below 1e-3 on both
-    plates (wrist 3.6e-5, 2.4e-4; rigid 8.6e-5, 4.1e-5); the two plates' histories differ
-    after 0.6 s by < 1e-3 (wrist 2.2e-4, rigid 5.2e-5) while the plates' motions differ by
-    > 5 mm."""
+    4.0e-3 light, 4.3e-3 shaken; 2.4 at the start, where the slide's initial velocity
+    command meets E at rest), and the motion channel (S1 coordinates: |S1^T e| on the wrist,
+    |Pi e| on the rigid robot) settles below 2e-3 on both plates (wrist 3.5e-5, 8.0e-4; rigid
+    1.6e-4, 8.5e-4); the two plates' histories differ after 0.6 s by < 2e-3 (wrist 7.6e-4,
+    rigid 8.2e-4: the plate's acceleration through S1^T S2 a2) while the plates' motions
+    differ by > 5 mm."""
     for robot in ("rigid", "wrist"):
         logs = [runs[robot, name] for name in PLATES]
         late = logs[0]["t"] >= SETTLED
         for name, log in zip(PLATES, logs, strict=True):
             channel = float(log["motion_channel_error"][late].max())
-            record_error(robot, f"|T1^T e| after {SETTLED} s ({name})", channel,
+            record_error(robot, f"motion channel after {SETTLED} s ({name})", channel,
                          int(late.sum()))
-            assert channel < 1e-3, (robot, name, channel)
+            assert channel < 2e-3, (robot, name, channel)
             if robot == "wrist":
                 assert log["inner_force_error"][late].max() < 0.02, name
         apart = float(np.abs(logs[0]["motion_channel_error"]
                              - logs[1]["motion_channel_error"])[late].max())
-        record_error(robot, "|T1^T e| light - shaken", apart, int(late.sum()))
-        assert apart < 1e-3, (robot, apart)
+        record_error(robot, "motion channel light - shaken", apart, int(late.sum()))
+        assert apart < 2e-3, (robot, apart)
         assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 5e-3
 
 

@@ -275,7 +275,7 @@ def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
     summary.identities["(14) |a1 - u_m| / |.|"] = log["motion_residual"]
     summary.identities["(15) |f2 + Phi22^-1 a2 - u_f| / |.|"] = log["force_residual"]
     late = log["t"] > 0.6 * duration
-    summary.notes.append(f"motion channel |T1^T e| after {0.6 * duration:.2f} s "
+    summary.notes.append(f"motion channel |Pi e| after {0.6 * duration:.2f} s "
                          f"{log['motion_channel_error'][late].max():.1e}; |alpha - 15 N| "
                          f"{np.abs(log['alpha'][late] - 15.0).max():.2f} N")
     return summary

@@ -200,12 +200,17 @@ def push_scenario(
 ) -> Log:
     """Run 004's task: one vertex (the tool tip) on a plate with unknown mass-spring-damper
     dynamics; the tip slides on the plate and turns, the controller (13) knows nothing of the
-    plate. u_m commands the tangential acceleration a1^r (PD on the pose, in S1 coordinates),
-    u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus
-    integral action on the measured contact force). Logged: tangential tracking error, contact
-    force, plate motion, the residuals of (14) and (15), the controlled force
-    f2^c + (Phi22^r)^-1 a2^r (``combined``), the plant's state (q, v, y, y_dot) and
-    held torque, the desired pose, velocity and acceleration and the force integral."""
+    plate. u_m commands the tangential acceleration a1^r: the S1 coordinates of the pose PD
+    a_cmd = a_d + kd (v_d - v) + kp e (least squares S1 u_m = a_cmd, so that S1 u_m is a_cmd's
+    orthogonal projection on the freedoms and the plate's deflection along the normal, which
+    the force channel must allow, never enters; docs/004 "Closed loop"); u_f the
+    environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus integral
+    action on the measured contact force). Logged: the motion channel's error |Pi e| (Pi the
+    orthogonal projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T a_cmd would
+    drive to zero), tangential tracking error, contact force, plate motion, the residuals of
+    (14) and (15), the controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``), the frame's
+    acceleration a^r, the plant's state (q, v, y, y_dot) and held torque, the desired pose,
+    velocity and acceleration and the force integral."""
     vertices = vertices_of(task)
     contact = task.contact
     assert contact is not None and contact.normals is not None
@@ -232,10 +237,7 @@ def push_scenario(
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
         e = pose_error(p_d, oMf0[:3, :3], oMf)
         a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
-        probe = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2,
-                                              u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
-                                              tau_0=np.zeros(task.robot.nv))
-        u_m = probe["T1"].T @ a_cmd
+        u_m = np.linalg.lstsq(S1, a_cmd, rcond=None)[0]  # S1 coordinates of the command
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
             integral += dt * (f_d - last["alpha"])
@@ -251,7 +253,8 @@ def push_scenario(
         combined = f2_c + np.linalg.solve(np.reshape(out["Phi_22_r"], (a2.size, a2.size)), a2)
         e_t = e[:3] - normal * (normal @ e[:3])
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
-                motion_channel_error=np.linalg.norm(out["T1"].T @ e),
+                motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
+                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r,
                 orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
                 combined=combined[0],
                 motion_residual=relative(a1, u_m),

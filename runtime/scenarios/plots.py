@@ -189,8 +189,9 @@ def plot_push(logs: dict[str, Log], path: str | Path, title: str,
     axes[0].set_title("contact force: integral action on u_f of (15)", fontsize=10)
     axes[1].set_ylabel("plate displacement s [mm]")
     axes[1].set_title("the plates move differently (unknown to the controller)", fontsize=10)
-    axes[2].set_ylabel("motion-channel error |T1ᵀ e| [m, rad]")
-    axes[2].set_title("the PD on the motion channel: the plates act only through the state",
+    axes[2].set_ylabel("motion-channel error |Π e| [m, rad]")
+    axes[2].set_title("the PD on the motion channel (S1 coordinates): the plate acts through its "
+                      "acceleration only",
                       fontsize=10)
     axes[3].set_ylabel("relative residual [-]")
     axes[3].set_ylim(1e-18, 1e-8)  # room above the round-off for the legend

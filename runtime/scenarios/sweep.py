@@ -147,7 +147,7 @@ _FORCE = ("N", 0.5, "max |alpha - alpha_d| over the late samples")
 SCENARIOS = {
     "unknown_env_control": Scenario(
         "004 (Featherstone): control (13) independent of the plate's unknown dynamics",
-        {"motion_error": ("m, rad", 1e-3, "max |T1^T e| (the controlled motion channel) over "
+        {"motion_error": ("m, rad", 1e-3, "max |Pi e| (the controlled motion channel) over "
                           "the late samples"),
          "force_error": _FORCE,
          "identity_residual": ("-", None, "max relative residual of (14) a1 = u_m and (15) "

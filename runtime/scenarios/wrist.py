@@ -135,7 +135,8 @@ def wrist_push_scenario(
 ) -> Log:
     """Run 004's push with the end effector of ``task``'s [robot.wrist] on the plate
     ``environment`` (unknown to the controller): E slides +-5 cm at 3 rad/s with its
-    orientation held, u_m = T1^T (a_d + kd (v_d - v^r) + kp e) in S1 coordinates,
+    orientation held, u_m = S1^T (a_d + kd (v_d - v^r) + kp e) (S1 orthonormal: the S1
+    coordinates of the command, as ``push_scenario``), logged motion channel |S1^T e|,
     u_f = u_f_target(t) + force_gain * integral of (u_f_target - alpha) (the previous sample's
     contact force), f^r_cmd and the arm's torque from the generated ``wrist_tick`` (the law and
     the inner loop of the module docstring, gains ``inner_kp``, ``inner_kv``), or with
@@ -187,10 +188,7 @@ def wrist_push_scenario(
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros3])
         e = pose_error(p_d, oMe0.rotation, ee.oMe.homogeneous)
         a_cmd = a_d + kd * (v_d - ee.v) + kp * e
-        probe = module["wrist_control"](R_e=R_e, v_r=ee.v, S1=S1, T2=T2,
-                                        u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1))
-        T1 = probe["T1"]
-        u_m = T1.T @ a_cmd
+        u_m = S1.T @ a_cmd  # S1 coordinates of the command (S1 orthonormal, as push_scenario)
         f_d = u_f_target(t)
         if "alpha" in last:
             integral += dt * (f_d - float(last["alpha"][0]))
@@ -204,7 +202,7 @@ def wrist_push_scenario(
         else:  # the same inner loop in numpy on wrist_control and dynamics
             out = inner_loop(module, K, q, v, ee.oMe, ee.v, ee.f_r, a_prev, S1, T2, u_m, u_f,
                              inner_kp, inner_kv)
-        f_cmd, Phi, b_r = out["f_r"], out["Phi_r"], out["b_r"]
+        f_cmd, Phi, b_r, T1 = out["f_r"], out["Phi_r"], out["b_r"], out["T1"].reshape(6, -1)
         S2 = out["S2"].reshape(6, -1)
         Phi22 = np.reshape(out["Phi_22_r"], (1, 1))
         tau = np.concatenate([out["tau"], np.zeros(6)])
@@ -217,7 +215,8 @@ def wrist_push_scenario(
         a1, a2, f2_c = T1.T @ a_r, T2.T @ a_r, S2.T @ dyn.f_c
         combined = f2_c + np.linalg.solve(Phi22, a2)
         log.add(t=t, alpha=dyn.alpha[0], s=x.y[0], u_f=u_f[0], u_m=u_m, combined=combined[0],
-                motion_channel_error=np.linalg.norm(T1.T @ e), pose_error=np.linalg.norm(e[:3]),
+                motion_channel_error=np.linalg.norm(S1.T @ e), t1_error=np.linalg.norm(T1.T @ e),
+                pose_error=np.linalg.norm(e[:3]),
                 orientation_error=np.linalg.norm(e[3:]),
                 motion_residual=float(np.linalg.norm(a1 - u_m_real)) / max(
                     float(np.linalg.norm(T1.T @ Phi @ f_r)), float(np.linalg.norm(T1.T @ b_r))),
@@ -237,7 +236,8 @@ def wrist_push_scenario(
 
 def plot_wrist_push(rigid: dict[str, Log], wrist: dict[str, Log], path: str | Path) -> Path:
     """004 Fig. 3(a) against Fig. 3(b) on the same plates: contact force, the controlled force
-    f2^c + (Phi22^r)^-1 a2^r of (15), the motion channel |T1^T e| of (14), and the compliant
+    f2^c + (Phi22^r)^-1 a2^r of (15), the motion channel |S1^T e| (u_m its PD's S1
+    coordinates, (14)), and the compliant
     wrist's inner-loop error |f^r - f^r_cmd|."""
     plt = pyplot()
     fig, axes = plt.subplots(4, 1, figsize=(8, 11), sharex=True)
@@ -254,7 +254,7 @@ def plot_wrist_push(rigid: dict[str, Log], wrist: dict[str, Log], path: str | Pa
     axes[0].set_title("contact force on both plates, rigid and compliant wrist", fontsize=10)
     axes[1].set_ylabel("|f₂ᶜ + (Φ₂₂ʳ)⁻¹a₂ʳ − u_f| [N]")
     axes[1].set_title("(15): the controlled force is u_f whatever the plate", fontsize=10)
-    axes[2].set_ylabel("motion-channel error |T1ᵀ e| [m, rad]")
+    axes[2].set_ylabel("motion-channel error |S1ᵀ e| [m, rad]")
     axes[2].set_title("(14): the motion channel, independent of the plate", fontsize=10)
     axes[3].set_ylabel("wrist |fʳ − fʳ_cmd| [N, N m]")
     axes[3].set_title("the arm's inner loop: the spring's force against the commanded fʳ",
