@@ -196,7 +196,7 @@ def test_generated_workcell_matches_the_tree_solve(scara_rod) -> None:
     for x in _seeded_states(cell, 20):
         osp = cell.operational_space(x)
         out = model(q=x.q, q_dot=x.v)
-        assert model.last_status in (0, 2)  # Lambda_0o's own pivot: the rod's thin axis
+        assert model.last_status == 0
         sign = np.sign(out["N_b"] @ osp.N_b[:, 0])
         for name, ref in (("Lambda_0", osp.Lambda_0), ("Lambda_0o", osp.Lambda["object"]),
                           ("mu_p", osp.mu_p), ("B_left", osp.B["left"]),
@@ -283,7 +283,7 @@ def test_generated_closed_loop_keeps_the_papers_claims(scara_rod, tmp_path: Path
 
     task, module = scara_rod
     held = generated_scenario(module, task, duration=0.3)
-    assert set(held["status"]) <= {0, 2}
+    assert set(held["status"]) == {0}  # Lambda_0o's 5e-5 pivot is above NEAR_SINGULAR_THRESHOLD
     assert np.abs(held["alpha"] - held["alpha_cmd"]).max() < 1e-8
     assert held["motion_residual"].max() < 1e-7
     total, projected = np.abs(held["power_total"]), np.abs(held["power_projected"])

@@ -413,7 +413,7 @@ def build_wrist_tick(task: Task) -> Derived:
                                   frame="end-effector axes, log6 of F^-1 E, linear first"))
     sig.output("oMF_d", Placement(R_Fd, p_Fd).homogeneous(),
                Port("m (translation), 1 (rotation)", "⁰M_F,d", "M_F,d = M_E exp(ξ_d)⁻¹",
-                    "the flange pose that transmits f^r (4 x 4 homogeneous)"))
+                    "the flange pose that transmits f^r (4 x 4 homogeneous)", frame="world"))
     sig.output("a_F", a_F, Port(_A, "a_F", _GAIN_I, "the flange acceleration the computed "
                                 "torque realises", frame=LWA))
     sig.output("u_m_real", cs.mtimes(law.T1.T, cs.mtimes(law.Phi, f_meas) + law.b_r),

@@ -391,7 +391,7 @@ size_t panda_wrist_push_wrist_control_sizeof(int which);
  *   xi_d[6] the spring's deflection that transmits f^r at rest
  *       unit m, rad; frame: end-effector axes, log6 of F^-1 E, linear first; symbol xi_d; -Jlog6(exp xi_d)^T K xi_d = X^T f^r
  *   oMF_d[4x4, column-major] the flange pose that transmits f^r (4 x 4 homogeneous)
- *       unit m (translation), 1 (rotation); symbol ^0M_F,d; M_F,d = M_E exp(xi_d)^-1
+ *       unit m (translation), 1 (rotation); frame: world; symbol ^0M_F,d; M_F,d = M_E exp(xi_d)^-1
  *   a_F[6] the flange acceleration the computed torque realises
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol a_F; the flange servo a_F = a_ff + k_v,i (v_F,d - v_F) + k_p,i e_F
  *   u_m_real[5] the motion command (14) the measured f^r realises
