@@ -10,6 +10,11 @@ imports ``hybridgen.derive`` (for the Task and the sympy surfaces and environmen
 - ``closed_loop``: ``hybridgen simulate``: any task with a control function, measured against
   the error decay the scheme predicts.
 - ``plots``: the figures.
-- ``mujoco_scenes``: 004's push, 001's sphere and figure 8 and 000's rod on MuJoCo against
-  an OSC and an impedance baseline (docs/mujoco.md).
+- ``mujoco_scenes``: 004's push, 001's sphere and figure 8, 000's rod, 002's compliant
+  plane and 003's crank and spring plate on MuJoCo against an OSC and an impedance baseline
+  (docs/mujoco.md); ``mujoco_contact``: panda_plane's slides with friction, touchdown and
+  contact loss (docs/real-contact.md); ``mujoco_rod``: the rod's ends with friction and R3's
+  slip metric.
+- ``dual_arm``: 000 Sec. 6, the dual-arm workcell on the generated workcell functions
+  (Figs. 6-8); ``wrist``: 004 Fig. 3(b) on ``wrist_tick``.
 """

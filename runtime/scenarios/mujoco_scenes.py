@@ -11,12 +11,14 @@ the spring's rest is the start), its top face through the tip at the start. The 
 ramps to ``F_PUSH`` over ``RAMP`` s while the tip slides ``AMP`` sin(``W`` t) along the plate
 (``push_scenario``'s motion), orientation held. Controllers (``CONTROLLERS``):
 
-- ``generated``: 004's controller (13), ``unknown_env_control`` on generated/panda_push, as
-  ``push_scenario``: S1 = T, T2 = N from ``contact`` (v_e = 0: the plate's motion unknown),
+- ``generated``: 004's controller (13), ``unknown_env_control`` on generated/panda_push, with
+  the T1^T command ``push_scenario`` used before it moved to S1 coordinates: S1 = T,
+  T2 = N from ``contact`` (v_e = 0: the plate's motion unknown),
   u_m = T1^T (a_d + k_v (v_d - theta) + k_p e), u_f = f_d + 2 s^-1 * integral of
   (f_d - alpha), alpha = n . (the MuJoCo wrench's force), tau_0 = -5 q_dot;
 - ``generated_s1``: the same with u_m the S1 coordinates of the motion command
-  (least squares, S1 a1 = a_cmd) instead of T1^T a_cmd: T1 is S1's dual in (13)'s metric, so
+  (least squares, S1 a1 = a_cmd; what ``push_scenario`` runs now) instead of T1^T a_cmd:
+  T1 is S1's dual in (13)'s metric, so
   T1^T also reads the pose error along n (the plate's deflection, which the motion channel
   cannot remove) into the motion channel;
 - ``osc``: ``mujoco_contact``'s Khatib OSC (Pinocchio): motion on the five directions other
