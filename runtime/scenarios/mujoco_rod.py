@@ -27,35 +27,29 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
-import pinocchio as pin
 
 from ...derive.task import Task
 from ..core import GeneratedModule
 from ..simulation.integrator import State
 from ..simulation.mujoco_plant import MujocoPlant
-from .common import Log, reference_configuration
+from .common import Log
 from .mujoco_contact import (
     DT,
     FORCE_KI,
     FORCE_KP,
     K_P,
     K_V,
-    SUBSTEPS,
     TAU_0,
     WINDOW,
-    locked_joints,
     scene_table,
-    task_urdf,
 )
 from .mujoco_scenes import (
-    MOVE,
-    RAMP,
     SETTLE,
     Sample,
     SceneRun,
     _run,
     _scene_cell,
-    rod_scene,
+    rod_motion,
 )
 
 CONTROLLERS = ("generated_slip", "generated_unit", "generated", "osc", "impedance")
@@ -114,37 +108,16 @@ def rod_real(module: GeneratedModule, task: Task, controller: str, mu: float = 0
     (``true_force_error``)."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-    contact, robot = task.contact, task.robot
+    contact = task.contact
     if contact is None or contact.friction_metric != "slip" or contact.positions is None \
             or contact.normals is None or len(contact.normals) != 2:
         raise ValueError(f"task '{task.name}': two face-vertex contacts with "
                          "[contact] friction_metric = 'slip' expected")
-    q0 = reference_configuration(robot.model, robot.frame_id)
-    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
-                        q0, dt=DT, substeps=SUBSTEPS, scene=rod_scene(task, mu, stiff))
-    R0, p0 = plant.placement()
+    plant, desired = rod_motion(task, mu, stiff)
     normals = np.asarray(contact.normals, dtype=float)
-    n1, n2 = normals
-    slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
-    axis = R0 @ (contact.positions[0] - contact.positions[1])
-    axis /= np.linalg.norm(axis)
-    amp, turn, w = 0.05, 0.3, 2.0  # m, rad, rad/s: mujoco_scenes.rod's motion
     zeros2, zeros6, zeros66 = np.zeros(2), np.zeros(6), np.zeros((6, 6))
     L0o, k_t, d_f, z_max = TICKS.get(controller, TICKS["generated"])
     z = np.zeros(2)
-
-    def desired(t: float, p: np.ndarray) -> Sample:
-        tm = max(t - MOVE, 0.0)
-        sn = np.sin(w * tm)
-        cn = np.cos(w * tm) if t > MOVE else 0.0
-        Rm, _ = plant.placement()
-        N = np.stack([np.concatenate([n, np.cross(Rm @ np.asarray(r), n)])
-                      for r, n in zip(contact.positions, (n1, n2), strict=True)], axis=1)
-        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * tm), 8.0]) * min(t / RAMP, 1.0)
-        return Sample(p0 + slide * amp * sn, pin.exp3(axis * turn * sn) @ R0,
-                      w * cn * np.concatenate([slide * amp, axis * turn]),
-                      -w * w * sn * np.concatenate([slide * amp, axis * turn]),
-                      float(alpha_d[0]), n1, N, alpha_d)
 
     def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
                   e: np.ndarray) -> np.ndarray:

@@ -1011,6 +1011,41 @@ def rod_scene(task: Task, mu: float, stiff: bool) -> Scene:
     return add
 
 
+def rod_motion(task: Task, mu: float, stiff: bool
+               ) -> tuple[MujocoPlant, Desired]:
+    """The rod's MuJoCo plant (``rod_scene``, from rest at the reference configuration) and
+    its desired motion (``rod_scenario``'s): at rest until MOVE, then 5 cm · sin(2 t) along
+    n1 × n2 and 0.3 rad · sin(2 t) about the rod's axis; alpha_d = (10 + 3 sin 3t, 8) N ramped
+    in over RAMP; N from the plant's current pose (task.contact's two vertices)."""
+    contact, robot = task.contact, task.robot
+    assert contact is not None and contact.positions is not None and contact.normals is not None
+    q0 = reference_configuration(robot.model, robot.frame_id)
+    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
+                        q0, dt=DT, substeps=SUBSTEPS, scene=rod_scene(task, mu, stiff))
+    R0, p0 = plant.placement()
+    n1, n2 = (np.asarray(v, dtype=float) for v in contact.normals)
+    slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
+    axis = R0 @ (contact.positions[0] - contact.positions[1])
+    axis /= np.linalg.norm(axis)
+    amp, turn, w = 0.05, 0.3, 2.0  # m, rad, rad/s: rod_scenario's
+    positions = contact.positions
+
+    def desired(t: float, p: np.ndarray) -> Sample:
+        tm = max(t - MOVE, 0.0)
+        sn = np.sin(w * tm)
+        cn = np.cos(w * tm) if t > MOVE else 0.0  # at rest until MOVE
+        Rm, _ = plant.placement()
+        N = np.stack([np.concatenate([n, np.cross(Rm @ np.asarray(r), n)])
+                      for r, n in zip(positions, (n1, n2), strict=True)], axis=1)
+        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * tm), 8.0]) * min(t / RAMP, 1.0)
+        return Sample(p0 + slide * amp * sn, pin.exp3(axis * turn * sn) @ R0,
+                      w * cn * np.concatenate([slide * amp, axis * turn]),
+                      -w * w * sn * np.concatenate([slide * amp, axis * turn]),
+                      float(alpha_d[0]), n1, N, alpha_d)
+
+    return plant, desired
+
+
 def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
     """000 Fig. 1 on MuJoCo (module docstring): ``controller`` ("generated": contact ->
@@ -1023,31 +1058,9 @@ def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
             or len(contact.normals) != 2 or robot.payload is None):
         raise ValueError(f"task '{task.name}': the rod needs two face-vertex contacts "
                          "([contact] vertices) and [robot.payload]")
-    q0 = reference_configuration(robot.model, robot.frame_id)
-    plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
-                        q0, dt=DT, substeps=SUBSTEPS, scene=rod_scene(task, mu, stiff))
-    R0, p0 = plant.placement()
-    n1, n2 = (np.asarray(v, dtype=float) for v in contact.normals)
-    slide = np.cross(n1, n2) / np.linalg.norm(np.cross(n1, n2))
-    axis = R0 @ (contact.positions[0] - contact.positions[1])
-    axis /= np.linalg.norm(axis)
-    amp, turn, w = 0.05, 0.3, 2.0  # m, rad, rad/s: rod_scenario's
+    plant, desired = rod_motion(task, mu, stiff)
     zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
     z = np.zeros(2)
-
-    def desired(t: float, p: np.ndarray) -> Sample:
-        tm = max(t - MOVE, 0.0)
-        sn = np.sin(w * tm)
-        cn = np.cos(w * tm) if t > MOVE else 0.0  # at rest until MOVE
-        R = pin.exp3(axis * turn * sn) @ R0
-        Rm, pm = plant.placement()
-        N = np.stack([np.concatenate([n, np.cross(Rm @ np.asarray(r), n)])
-                      for r, n in zip(contact.positions, (n1, n2), strict=True)], axis=1)
-        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * tm), 8.0]) * min(t / RAMP, 1.0)
-        return Sample(p0 + slide * amp * sn, R,
-                      w * cn * np.concatenate([slide * amp, axis * turn]),
-                      -w * w * sn * np.concatenate([slide * amp, axis * turn]),
-                      float(alpha_d[0]), n1, N, alpha_d)
 
     def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
                   e: np.ndarray) -> np.ndarray:
