@@ -55,7 +55,9 @@ TARGETS = {
     "decoupled_control_ns": 1000.0, "decoupled_control_ratio": 5.0,
     "tick_ratio": 6.0, "tick_cold_ratio": 3.0,  # issue 18: panda_rod tick_000 vs Pinocchio's
     "dynamics_ns": 700.0, "dynamics_ratio": 4.0,
-    "p99_over_median": 1.5, "python_overhead_ns": 2000.0, "batch_per_s": 1e6,
+    "special_ratio": 10.0,  # issue 18: panda_rod tick_000_special vs Pinocchio's whole tick
+    "p99_over_median": 1.5, "python_overhead_ns": 2000.0,
+    "batch_per_s": 2.5e6,  # issue 18 (issue 5: 1e6)
     "codegen_s": 15.0, "scaling_exponent": 2.0,
 }
 HEADLINE = {"dynamics": "panda", "decoupled_control": "panda_rod"}
@@ -692,15 +694,29 @@ def cold_table(results: list[dict[str, Any]]) -> str:
                                "1 ms sleep and a read sweep, see results.json \"cold\")")
 
 
+def missed_by(value: float, limit: float, at_most: bool) -> dict[str, float] | None:
+    """How far ``value`` is from its target ``limit`` (None where it holds): ``factor``, by
+    how many times the value must shrink (an upper limit) or grow (a lower one), and
+    ``percent``, the shortfall as a share of the limit."""
+    ok = value <= limit if at_most else value >= limit
+    if ok:
+        return None
+    if value <= 0 or not np.isfinite(value):
+        return {"factor": float("inf"), "percent": 100.0}
+    factor = value / limit if at_most else limit / value
+    return {"factor": factor, "percent": 100.0 * abs(value - limit) / limit}
+
+
 def targets(results: list[dict[str, Any]], python: dict[str, Any],
             codegen: dict[str, float], scale: dict[str, Any]) -> list[dict[str, Any]]:
     by = {(r["task"], n): e for r in results for n, e in r["functions"].items()}  # type: ignore
     checks = []
 
     def check(name: str, value: float, limit: float, at_most: bool) -> None:
-        ok = value <= limit if at_most else value >= limit
+        miss = missed_by(value, limit, at_most)
         checks.append({"target": name, "value": value, "limit": limit,
-                       "kind": "<=" if at_most else ">=", "pass": bool(ok)})
+                       "kind": "<=" if at_most else ">=", "pass": miss is None,
+                       "missed_by": miss})
 
     dec, dyn = by[("panda_rod", "decoupled_control")], by[("panda", "dynamics")]
     check("panda_rod decoupled_control, C median [ns]", dec["c"]["median_ns"],
@@ -716,6 +732,14 @@ def targets(results: list[dict[str, Any]], python: dict[str, Any],
           TARGETS["tick_ratio"], False)
     check("panda_rod tick_000, Pinocchio / C cold (1 ms sleep + sweep), median",
           tick["cold_ratio"]["sweep_median_ns"], TARGETS["tick_cold_ratio"], False)
+    special = by.get(("panda_rod", "tick_000_special"))
+    if special is not None:  # Pinocchio computes the general tick: no constants folded there
+        check("panda_rod tick_000_special, Pinocchio's tick / C back to back",
+              tick["pinocchio"]["median_ns"] / max(special["c"]["median_ns"], 1e-9),
+              TARGETS["special_ratio"], False)
+        check("panda_rod tick_000_special, Pinocchio's tick / C instructions",
+              tick["pinocchio_counts"]["instructions"] / special["counts"]["instructions"],
+              TARGETS["special_ratio"], False)
     for label, e in (("panda_rod decoupled_control", dec), ("panda dynamics", dyn)):
         check(f"{label}, p99 / median over {e['c']['calls_per_rep']} calls",
               e["c"]["p99_ns"] / e["c"]["median_ns"], TARGETS["p99_over_median"], True)
@@ -782,8 +806,11 @@ def main(argv: list[str] | None = None) -> int:
         plot_scaling(scale, out / "scaling.png")
         report["targets"] = checks = targets(results, python, codegen, scale)
         for c in checks:
+            miss = c["missed_by"]
             print(f"{'PASS' if c['pass'] else 'FAIL'}  {c['target']}: {c['value']:.4g} "
-                  f"({c['kind']} {c['limit']:g})")
+                  f"({c['kind']} {c['limit']:g})" + (
+                      "" if miss is None else f", missed by {miss['percent']:.0f} % (needs "
+                      f"{miss['factor']:.2f}x {'less' if c['kind'] == '<=' else 'more'})"))
         status = 0 if all(c["pass"] for c in checks) else 1
     (out / "results.json").write_text(json.dumps(report, indent=1) + "\n")
     return status

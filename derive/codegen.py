@@ -72,6 +72,7 @@ from hybridgen.runtime.core.contract import (
 
 from . import c_text, stack_usage
 from . import environment as environment_table
+from . import structure as structure_table
 from .models import Robot
 from .ports import Port
 from .schemes import DERIVATIONS
@@ -577,6 +578,8 @@ def generate(task: Task, out_dir: str | Path) -> Path:
             "tool": g.tool.tolist(), "mass": g.mass, "inertia": g.inertia.tolist(),
             "frame": "object frame at the centre of mass",
         }
+    if task.structure is not None:
+        header["structure"] = structure_table.describe(task.structure)
     ctx = CodegenContext(task.name, banner, header)
     for d in derivations:
         d.requires(task)

@@ -31,7 +31,7 @@ from pathlib import Path
 from hybridgen.runtime.core.build import BuildError, cache_dir, compiler
 
 FLAGS = ("-std=c99", "-O2", "-fstack-usage", "-c")
-TYPED_HELPERS = ("_finite", "_tiny", "_flush", "_unit_pairs", "_positive", "_nonnegative",
+TYPED_HELPERS = ("_finite", "_scan", "_scan1", "_flush", "_unit_pairs", "_positive", "_nonnegative",
                  "_in_range", "_symmetric", "_spd", "_psd", "_q_valid")
 """Suffixes of the typed interface's static helpers shared by a task's functions (called from
 an ``_eval``, or from one another: their frames are summed, an upper bound on any chain)."""

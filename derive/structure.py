@@ -13,7 +13,7 @@ inputs. The general functions stay. Each key is one input of ``tick_000``:
 - ``Lambda_0o``: "payload" (the [robot.payload]'s spatial inertia at the operational frame,
   world axes: ``robot.payload_inertia`` on R(q), as the ``payload`` function) or a constant
   SPD 6 x 6 matrix, or zeros (no held object);
-- ``k_p``, ``k_i``: r numbers each (k_i >= 0, 1 + k_p > 0), ``dt``: a number in DT_RANGE.
+- ``k_p``, ``k_i``: r numbers each (k_i >= 0, -1 < k_p < 1), ``dt``: a number in DT_RANGE.
 
 Checks here, at generation (the wrapper no longer sees these inputs): shapes, symmetry to 1e-12
 relative, definiteness by eigenvalues, the gains' region where k_p, k_i and dt are all given;
@@ -22,6 +22,8 @@ a ``StructureError`` names the key.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -47,7 +49,7 @@ KEYS = {
     "Lambda_0o": Key(f'"payload" or {_MATRIX}', "kg, kg m^2", "run-time input",
                      "held object's inertia of Fig. 5: [robot.payload]'s at R(q), or constant "
                      "SPD, or 0 (no held object)"),
-    "k_p": Key("r numbers", "1", "run-time input", "proportional force gains, 1 + k_p > 0"),
+    "k_p": Key("r numbers", "1", "run-time input", "proportional force gains, -1 < k_p < 1"),
     "k_i": Key("r numbers", "1/s", "run-time input", "integral force gains, >= 0"),
     "dt": Key("number", "s", "run-time input", f"sample time in [{DT_RANGE[0]:g}, "
               f"{DT_RANGE[1]:g}]"),
@@ -146,8 +148,9 @@ def parse_structure(table: Any, rank: int | None, has_payload: bool,
     k_p, k_i, dt = (Structure(values).constant(k) for k in ("k_p", "k_i", "dt"))
     if k_i is not None and np.any(k_i < 0):
         raise StructureError(f"field '{where}.k_i' must be >= 0")
-    if k_p is not None and np.any(1 + k_p <= 0):
-        raise StructureError(f"field '{where}.k_p' must be > -1 (the force loop's region)")
+    if k_p is not None and np.any((1 + k_p <= 0) | (k_p >= 1)):
+        raise StructureError(f"field '{where}.k_p' must be in (-1, 1) (the force loop's "
+                             "region -1 < k_p < 1 - k_i dt / 2 with k_i >= 0)")
     if (k_p is not None and k_i is not None and dt is not None
             and np.any(2 - 2 * k_p - k_i * dt <= 0)):
         raise StructureError(f"field '{where}.k_p': outside the force loop's region "
@@ -155,4 +158,16 @@ def parse_structure(table: Any, rank: int | None, has_payload: bool,
     return Structure(values)
 
 
-__all__ = ["KEYS", "Structure", "StructureError", "parse_structure"]
+def describe(structure: Structure) -> dict[str, Any]:
+    """The manifest's "structure" entry: the function that folds the declaration, each folded
+    input of tick_000 with its word or value (rows of a matrix, as the task file writes them)
+    and the sha256 of that table as canonical JSON (sorted keys, repr floats), so that a
+    caller can check which constants a generated tick_000_special was folded with."""
+    folded = {name: value if isinstance(value, str) else value.tolist()
+              for name, value in sorted(structure.values.items())}
+    text = json.dumps(folded, sort_keys=True, separators=(",", ":"))
+    return {"function": "tick_000_special", "folded": folded,
+            "sha256": hashlib.sha256(text.encode("ascii")).hexdigest()}
+
+
+__all__ = ["KEYS", "Structure", "StructureError", "describe", "parse_structure"]

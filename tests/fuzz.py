@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from hybridgen.runtime.core.contract import DT_RANGE
+
 ROOT = Path(__file__).resolve().parents[1]
 SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
             "-fno-omit-frame-pointer")
@@ -237,8 +239,24 @@ def _all(*recipes: Callable[[dict, np.random.Generator], dict]
 
 def _stable_force_gains(values: dict, rng: np.random.Generator) -> dict:
     """k_p in [0, 0.5]: inside the force loop's region -1 < k_p < 1 - k_i dt / 2 (its
-    ``stability`` condition) for every k_i in [0, 1] and dt in DT_RANGE."""
-    return {**values, "k_p": rng.uniform(0.0, 0.5, np.shape(values["k_p"]))}
+    ``stability`` condition) for every k_i in [0, 1] and dt in DT_RANGE. Where a task folds
+    some of the gains into tick_000_special ([codegen.structure]; they are no inputs then),
+    the remaining ones are drawn inside the region of every value the structure check admits
+    (derive/structure.py: -1 < k_p < 1, k_i >= 0): k_p folded, k_i = 0 (2 - 2 k_p > 0); k_i
+    folded, dt (where an input) at DT_RANGE's lower end and k_p in [-0.5, 0] (k_i dt < 1 for
+    k_i < 1e6); both folded, dt at the lower end."""
+    values = dict(values)
+    if "k_p" in values and "k_i" in values:
+        values["k_p"] = rng.uniform(0.0, 0.5, np.shape(values["k_p"]))
+    elif "k_i" in values:
+        values["k_i"] = np.zeros(np.shape(values["k_i"]))
+    elif "k_p" in values:
+        values["k_p"] = rng.uniform(-0.5, 0.0, np.shape(values["k_p"]))
+        if "dt" in values:
+            values["dt"] = np.full(np.shape(values["dt"]), DT_RANGE[0])
+    elif "dt" in values:  # both gains folded: the shortest step, the widest region
+        values["dt"] = np.full(np.shape(values["dt"]), DT_RANGE[0])
+    return values
 
 
 def _stable_real_gains(values: dict, rng: np.random.Generator) -> dict:

@@ -106,3 +106,18 @@ def test_quick_bench_runs_and_agrees_with_pinocchio(tmp_path):
     batch = report["python"]["batch"]
     assert batch["task"] == "panda_rod" and batch["count"] == 10_000
     assert np.isfinite(batch["evals_per_s"]) and batch["evals_per_s"] > 0
+
+
+def test_a_missed_target_says_by_how_much():
+    """bench/run.py's target lines: None where a target holds (at the limit too), else the
+    factor the value must shrink or grow by and the shortfall in percent of the limit."""
+    sys.path.insert(0, str(ROOT / "bench"))
+    import run
+
+    assert run.missed_by(6.0, 6.0, at_most=False) is None
+    assert run.missed_by(900.0, 1000.0, at_most=True) is None
+    miss = run.missed_by(3.0, 6.0, at_most=False)
+    assert miss == {"factor": 2.0, "percent": 50.0}
+    miss = run.missed_by(1500.0, 1000.0, at_most=True)
+    assert miss == {"factor": 1.5, "percent": 50.0}
+    assert run.missed_by(0.0, 2.5e6, at_most=False) == {"factor": float("inf"), "percent": 100.0}

@@ -44,8 +44,8 @@ def assert_carries_the_contract(folder: Path) -> None:
         assert f"<= {contract.SYMMETRY_TOLERANCE!r} * scale;" in source
     if "_psd(const" in source:
         assert f"? {contract.PSD_TOLERANCE!r} * scale : 1.0" in source
-    if "_tiny(const" in source:
-        assert f"fabs(x[k]) < {up}_TINY_INPUT;" in source
+    assert "_tiny(const" not in source  # the one-pass scan replaced it (issue 18)
+    assert f"const casadi_real inf = INFINITY, tiny = {up}_TINY_INPUT;" in source
     assert f"#define {up}_TINY_INPUT {contract.TINY_INPUT!r} " in header
     # The single-precision build (-DHYBRIDGEN_SINGLE_PRECISION) has its own tiny and floor.
     assert f"#define {up}_TINY_INPUT {contract.TINY_INPUT_SINGLE!r} " in header

@@ -6,6 +6,8 @@ joints (jaco_plane); the symmetry test against the matrix's scale; tiny inputs r
 
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
 import pytest
 from contract_probe import RESIDUAL_TOLERANCE
@@ -19,6 +21,7 @@ from test_status import (
     probe,
     unit_pairs,
     valid_inputs,
+    workspace_doubles,
 )
 
 from hybridgen.runtime import InputError
@@ -199,3 +202,113 @@ def test_symmetry_is_judged_against_the_matrix_scale():
     huge[0, 1], huge[1, 0] = 9e307, -9e307
     status, _ = c_batch("panda_rod", fn, [dict(base, Lambda_0o=huge)], library("panda_rod"))
     assert status[0] == CODE["INVALID_INPUT"]
+
+
+SCANNED = [("panda_rod", "tick_000"), ("panda_rod", "tick_000_special"),
+           ("panda_rod", "decoupled_control"), ("panda", "dynamics")]
+
+
+def flat_batch(task: str, fn, flat_in: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """c_batch on rows already in the ``_in`` struct's layout (one row per call)."""
+    lib = library(task)
+    flat_in = np.ascontiguousarray(flat_in, dtype=float)
+    flat_out = np.full((len(flat_in), sum(p.size for p in fn.outputs)), 7.0)
+    status = np.full(len(flat_in), 99, dtype=np.intc)
+    batch = getattr(lib, str(fn.spec["c_function"]) + "_batch")
+    batch.argtypes = [ctypes.c_long] + [ctypes.c_void_p] * 4
+    batch.restype = ctypes.c_int
+    work = np.zeros(workspace_doubles(task, fn, lib))
+    batch(len(flat_in), flat_in.ctypes.data, flat_out.ctypes.data, work.ctypes.data,
+          status.ctypes.data)
+    return status, flat_out
+
+
+def flat_sample(fn, values: dict[str, np.ndarray]) -> np.ndarray:
+    row = np.zeros(sum(p.size for p in fn.inputs))
+    for port in fn.inputs:
+        row[port.offset : port.offset + port.size] = port.to_flat(np.asarray(values[port.name]))
+    return row
+
+
+@pytest.mark.parametrize(("task", "fn_name"), SCANNED)
+def test_one_pass_scan_sees_every_entry_of_the_inputs(task, fn_name):
+    """The wrapper reads the whole ``_in`` struct in one pass (docs/performance.md, "The
+    wrapper's checks"): NaN, +Inf, -Inf at each of its entries (the unrolled steps and the
+    remainder alike) -> NONFINITE_INPUT with every output zero but tau_safe; a subnormal, or a
+    value just below TINY_INPUT, at each entry is read as 0 (status and outputs bit-equal to the
+    row with that entry 0); TINY_INPUT itself, -0.0 and the largest double are finite inputs,
+    never NONFINITE_INPUT (what the kernel makes of the largest double is the output check's;
+    that TINY_INPUT is kept as it is: test_tiny_inputs_are_read_as_zero)."""
+    fn = function(task, fn_name)
+    base = flat_sample(fn, valid_inputs(fn)[0])
+    n = base.size
+    rows = np.repeat(base[None, :], 3 * n, axis=0)
+    for k in range(n):
+        rows[3 * k : 3 * k + 3, k] = (np.nan, np.inf, -np.inf)
+    status, out = flat_batch(task, fn, rows)
+    assert (status == CODE["NONFINITE_INPUT"]).all(), np.flatnonzero(status != -2)
+    safe = [p for p in fn.outputs if p.safe]
+    for port in safe:
+        out[:, port.offset : port.offset + port.size] = 0
+    assert not out.any()
+    for tiny in (5e-324, -1e-310, -0.9 * TINY_INPUT):
+        rows = np.repeat(base[None, :], n, axis=0)
+        zeros = rows.copy()
+        for k in range(n):
+            rows[k, k], zeros[k, k] = tiny, 0.0
+        status, out = flat_batch(task, fn, rows)
+        status0, out0 = flat_batch(task, fn, zeros)
+        assert np.array_equal(status, status0) and (status0 >= 0).any()
+        assert np.array_equal(out, out0)
+    edge = np.repeat(base[None, :], 3 * n, axis=0)  # finite: never NONFINITE_INPUT
+    for k in range(n):
+        edge[3 * k : 3 * k + 3, k] = (TINY_INPUT, -0.0, np.finfo(float).max)
+    status, out = flat_batch(task, fn, edge)
+    assert (status != CODE["NONFINITE_INPUT"]).all()
+    zeros = edge[1::3].copy()
+    zeros[zeros == 0] = 0.0  # -0.0 as +0.0: the same call
+    status0, out0 = flat_batch(task, fn, zeros)
+    assert np.array_equal(status[1::3], status0) and np.array_equal(out[1::3], out0)
+
+
+@pytest.mark.parametrize(("task", "fn_name"), [s for s in SCANNED if s[1] != "dynamics"])
+def test_each_symmetric_and_psd_refusal_still_triggers(task, fn_name):
+    """Every off-diagonal pair of each "symmetric" input, broken by 1e-6 of the matrix's scale
+    on either side -> INVALID_INPUT; broken by 1e-12 -> accepted. A "psd" input with one
+    negative eigenvalue (-1e-6 of its scale, along each axis and a random direction) ->
+    INVALID_INPUT; the same with +1e-6 accepted. Where the task folds every such input
+    (tick_000_special), the test asserts there is none."""
+    fn = function(task, fn_name)
+    values = valid_inputs(fn)[0]
+    sym = [p for p in fn.inputs if "symmetric" in p.checks]
+    psd = [p for p in fn.inputs if "psd" in p.checks]
+    if fn_name == "tick_000_special":
+        assert not sym and not psd  # A, B, Lambda_0o and Phi_e are folded: checked at codegen
+        return
+    assert sym and psd
+    refused, accepted = [], []
+    for port in sym:
+        A = np.asarray(values[port.name], float)
+        scale = np.abs(A).max()
+        for i in range(A.shape[0]):
+            for j in range(A.shape[0]):
+                if i != j:
+                    for gap, target in ((1e-6, refused), (1e-12, accepted)):
+                        B = A.copy()
+                        B[i, j] += gap * scale
+                        target.append(dict(values, **{port.name: B}))
+    rng = np.random.default_rng(7)
+    for port in psd:
+        n = port.shape[0]
+        R, _ = np.linalg.qr(rng.standard_normal((n, n)))
+        for rotation in (np.eye(n), R):
+            for axis in range(n):
+                lam = rng.uniform(0.5, 2.0, n)
+                for sign, target in ((-1.0, refused), (1.0, accepted)):
+                    lam[axis] = sign * 1e-6 * lam.max()
+                    P = rotation @ np.diag(lam) @ rotation.T
+                    target.append(dict(values, **{port.name: (P + P.T) / 2}))
+    status, out = c_batch(task, fn, refused)
+    assert_refused(status, out, "INVALID_INPUT", fn, refused)
+    status, _ = c_batch(task, fn, accepted)
+    assert (status >= 0).all(), status

@@ -168,7 +168,8 @@ BAD = {  # [codegen.structure] body -> the field the error must name, and what i
     'v_e = "rigid"': ("codegen.structure.v_e", "unknown value"),
     "b_e = [0.0, 0.0]": ("codegen.structure.b_e", "shape (6,)"),
     "k_p = [0.1, 0.1, 0.1]": ("codegen.structure.k_p", "shape (2,)"),
-    "k_p = [-1.0, 0.0]": ("codegen.structure.k_p", "> -1"),
+    "k_p = [-1.0, 0.0]": ("codegen.structure.k_p", "must be in (-1, 1)"),
+    "k_p = [1.0, 0.0]": ("codegen.structure.k_p", "must be in (-1, 1)"),  # no k_i >= 0 fits
     "k_i = [1.0, -1.0]": ("codegen.structure.k_i", ">= 0"),
     "k_p = [0.9, 0.0]\nk_i = [100.0, 0.0]\ndt = 0.01": ("codegen.structure.k_p", "region"),
     "dt = 1.0": ("codegen.structure.dt", "must be in"),
@@ -220,3 +221,59 @@ def test_folded_inputs_are_tick_000s():
     assert set(KEYS) == set(FOLDED)
     t = load_task(TASK)
     assert set(KEYS) <= set(DERIVATIONS["tick_000"].build(t).fn.name_in())
+
+
+def test_manifest_lists_the_folded_inputs_and_their_digest(task):
+    """generated/panda_rod's manifest: the "structure" entry names tick_000_special, lists
+    exactly the inputs of tick_000 that tick_000_special lacks, each with its word or value
+    as the task file declares it, and the sha256 of that table (canonical JSON), which
+    changes with any value."""
+    import hashlib
+    import json
+
+    from hybridgen.derive.structure import describe
+    manifest = json.loads((ROOT / "generated" / "panda_rod" / "manifest.json").read_text())
+    entry = manifest["structure"]
+    assert entry == describe(task.structure)
+    names = {fn: [p["name"] for p in manifest["functions"][fn]["inputs"]]
+             for fn in ("tick_000", "tick_000_special")}
+    assert set(entry["folded"]) == set(names["tick_000"]) - set(names["tick_000_special"])
+    assert entry["function"] == "tick_000_special"
+    for name, value in entry["folded"].items():
+        declared = task.structure.values[name]
+        assert value == declared if isinstance(declared, str) else np.array_equal(value, declared)
+    text = json.dumps(entry["folded"], sort_keys=True, separators=(",", ":"))
+    assert entry["sha256"] == hashlib.sha256(text.encode("ascii")).hexdigest()
+    changed = dict(task.structure.values, A=np.diag([1.0, 1, 1, 0.01, 0.01, 0.02]))
+    assert describe(dataclasses.replace(task.structure, values=changed))["sha256"] != entry[
+        "sha256"]
+
+
+@pytest.mark.parametrize("folded", [(), ("k_p",), ("k_i",), ("k_p", "k_i"), ("k_p", "dt"),
+                                    ("k_i", "dt"), ("k_p", "k_i", "dt")])
+def test_fuzz_gain_recipe_works_when_the_task_folds_gains(folded):
+    """tests/fuzz.py's recipe for tick_000_special takes the inputs that are left: no KeyError
+    for folded gains, and the gains it draws keep the force loop's region 2 - 2 k_p - k_i dt
+    > 0 for the extreme values the structure check admits for the folded ones (k_p up to
+    0.999, k_i up to 1e5, dt up to DT_RANGE's upper end)."""
+    import fuzz
+
+    from hybridgen.runtime.core.contract import DT_RANGE
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        values = {"q": np.zeros(7), "k_p": rng.uniform(-5, 5, 2), "k_i": rng.uniform(0, 1, 2),
+                  "dt": rng.uniform(*DT_RANGE, 1)}
+        for name in folded:
+            del values[name]
+        out = fuzz.satisfy_preconditions("tick_000_special", values, rng)
+        assert set(out) == set(values)
+        for k_p_folded in (-0.999, 0.999):
+            k_p = out.get("k_p", np.full(2, k_p_folded))
+            k_i = out.get("k_i", np.full(2, 1e5))
+            dt = out.get("dt", np.array([DT_RANGE[1]]))
+            if "k_p" in folded and "k_i" in folded:  # only dt left: the shortest step
+                assert "dt" in folded or out["dt"][0] == DT_RANGE[0]
+                continue
+            if "k_i" in folded and "dt" in folded:
+                continue  # nothing left to choose but k_p: the codegen check's region
+            assert np.all(1 + k_p > 0) and np.all(2 - 2 * k_p - k_i * dt[0] > 0), out
