@@ -914,6 +914,9 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_work_bytes(casadi_int 
 
 #include "cartesian3_peg.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -960,22 +963,67 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_work_bytes(casadi_int 
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int cartesian3_peg_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t cartesian3_peg_bits;
+#else
+typedef uint64_t cartesian3_peg_bits;
+#endif
+typedef char cartesian3_peg_bits_match[sizeof(cartesian3_peg_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int cartesian3_peg_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below CARTESIAN3_PEG_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int cartesian3_peg_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < CARTESIAN3_PEG_TINY_INPUT;
-  return any;
+/* One entry of cartesian3_peg_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void cartesian3_peg_scan1(const unsigned char* b, cartesian3_peg_bits* hi, cartesian3_peg_bits* lo) {
+  cartesian3_peg_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (cartesian3_peg_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (cartesian3_peg_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for cartesian3_peg_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   CARTESIAN3_PEG_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < CARTESIAN3_PEG_TINY_INPUT, on the bits (docs/performance.md). */
+static int cartesian3_peg_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = CARTESIAN3_PEG_TINY_INPUT;
+  cartesian3_peg_bits m_inf, m_tiny, hi = 0, lo = (cartesian3_peg_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (cartesian3_peg_bits)(m_inf << 1);
+  m_tiny = (cartesian3_peg_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    cartesian3_peg_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    cartesian3_peg_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    cartesian3_peg_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    cartesian3_peg_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) cartesian3_peg_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (cartesian3_peg_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below CARTESIAN3_PEG_TINY_INPUT in magnitude set to 0. */
@@ -1060,11 +1108,17 @@ static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_dynamics_in_dense[sizeof(cartesian3_peg_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_dynamics_out_dense[sizeof(cartesian3_peg_dynamics_out) == 55 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work) {
+  int scan;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1079,7 +1133,7 @@ int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (cartesian3_peg_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->M, 9) || !cartesian3_peg_finite(out->h, 3) || !cartesian3_peg_finite(out->g, 3) || !cartesian3_peg_finite(out->oMf, 16) || !cartesian3_peg_finite(out->J, 18) || !cartesian3_peg_finite(out->J_dot_q_dot, 6)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 55)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -1119,11 +1173,17 @@ static void cartesian3_peg_surface_zero(cartesian3_peg_surface_out* out) {
   for (k = 0; k < 6; ++k) out->B[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_surface_in_dense[sizeof(cartesian3_peg_surface_in) == 2 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_surface_out_dense[sizeof(cartesian3_peg_surface_out) == 15 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_peg_surface_out* out, cartesian3_peg_surface_workspace* work) {
+  int scan;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->u, 1) || cartesian3_peg_tiny(in->u_dot, 1)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 2);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.u, 1);
     cartesian3_peg_flush(work->flushed.u_dot, 1);
@@ -1136,7 +1196,7 @@ int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_
   work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (cartesian3_peg_surface(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->phi, 3) || !cartesian3_peg_finite(out->J_r, 3) || !cartesian3_peg_finite(out->J_r_dot_u_dot, 3) || !cartesian3_peg_finite(out->B, 6)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 15)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -1176,12 +1236,18 @@ static void cartesian3_peg_surface_coordinates_zero(cartesian3_peg_surface_coord
   for (k = 0; k < 1; ++k) out->residual[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_surface_coordinates_in_dense[sizeof(cartesian3_peg_surface_coordinates_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_surface_coordinates_out_dense[sizeof(cartesian3_peg_surface_coordinates_out) == 6 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work) {
+  int scan;
   int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1194,7 +1260,7 @@ int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordin
   work->res[2] = out->X;
   work->res[3] = out->residual;
   if (cartesian3_peg_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->X, 3) || !cartesian3_peg_finite(out->residual, 1)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 6)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;
   return status;
@@ -1237,12 +1303,18 @@ static void cartesian3_peg_surface_dynamics_zero(cartesian3_peg_surface_dynamics
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_surface_dynamics_in_dense[sizeof(cartesian3_peg_surface_dynamics_in) == 11 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_surface_dynamics_out_dense[sizeof(cartesian3_peg_surface_dynamics_out) == 10 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work) {
+  int scan;
   int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3) || cartesian3_peg_tiny(in->u, 1) || cartesian3_peg_tiny(in->u_dot, 1) || cartesian3_peg_tiny(in->tau, 3)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 11);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1263,7 +1335,7 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
   work->res[4] = out->pivot_ratio;
   if (cartesian3_peg_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!cartesian3_peg_finite(out->H, 3) || !cartesian3_peg_finite(out->N_cal, 3) || !cartesian3_peg_finite(out->u_ddot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->pivot_ratio, 1)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 10)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
   return status;
@@ -1341,12 +1413,18 @@ static int cartesian3_peg_cole_control_refuse(const cartesian3_peg_cole_control_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_cole_control_in_dense[sizeof(cartesian3_peg_cole_control_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_cole_control_out_dense[sizeof(cartesian3_peg_cole_control_out) == 20 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work) {
+  int scan;
   int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->u_dot_d, 1) || !cartesian3_peg_finite(in->u_ddot_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_INPUT);
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3) || cartesian3_peg_tiny(in->u_d, 1) || cartesian3_peg_tiny(in->u_dot_d, 1) || cartesian3_peg_tiny(in->u_ddot_d, 1) || cartesian3_peg_tiny(in->lambda_d, 2) || cartesian3_peg_tiny(in->f_meas, 3) || cartesian3_peg_tiny(in->z, 2) || cartesian3_peg_tiny(in->k_p, 1) || cartesian3_peg_tiny(in->k_v, 1) || cartesian3_peg_tiny(in->k_f, 1) || cartesian3_peg_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1391,7 +1469,7 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   work->res[10] = out->pivot_ratio;
   if (cartesian3_peg_cole_control(work->arg, work->res, work->iw, work->w, 0)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!cartesian3_peg_finite(out->tau, 3) || !cartesian3_peg_finite(out->tau_unsaturated, 3) || !cartesian3_peg_finite(out->tau_safe, 3) || !cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->e_r, 1) || !cartesian3_peg_finite(out->e_f, 2) || !cartesian3_peg_finite(out->z_next, 2) || !cartesian3_peg_finite(out->residual, 1) || !cartesian3_peg_finite(out->pivot_ratio, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);
+  if (!cartesian3_peg_finite(out, 20)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;

@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   cartesian3_peg_dynamics_eval             <= 40 bytes
- *   cartesian3_peg_surface_eval              <= 40 bytes
- *   cartesian3_peg_surface_coordinates_eval  <= 64 bytes
- *   cartesian3_peg_surface_dynamics_eval     <= 40 bytes
- *   cartesian3_peg_cole_control_eval         <= 160 bytes
+ *   cartesian3_peg_dynamics_eval             <= 72 bytes
+ *   cartesian3_peg_surface_eval              <= 72 bytes
+ *   cartesian3_peg_surface_coordinates_eval  <= 80 bytes
+ *   cartesian3_peg_surface_dynamics_eval     <= 72 bytes
+ *   cartesian3_peg_cole_control_eval         <= 112 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see CARTESIAN3_PEG_STATUS_* below. A refusal takes precedence over a
@@ -163,7 +163,7 @@ int cartesian3_peg_q_from_angles(const casadi_real* angles, casadi_real* q);
 int cartesian3_peg_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== cartesian3_peg_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 72 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -233,7 +233,7 @@ int cartesian3_peg_dynamics_eval_batch(long n, const cartesian3_peg_dynamics_in*
 size_t cartesian3_peg_dynamics_sizeof(int which);
 
 /* ==== cartesian3_peg_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 72 bytes.
  *
  * Inputs:
  *   u[1] surface parameters (r)
@@ -291,7 +291,7 @@ int cartesian3_peg_surface_eval_batch(long n, const cartesian3_peg_surface_in* i
 size_t cartesian3_peg_surface_sizeof(int which);
 
 /* ==== cartesian3_peg_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 64 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 80 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -348,7 +348,7 @@ int cartesian3_peg_surface_coordinates_eval_batch(long n, const cartesian3_peg_s
 size_t cartesian3_peg_surface_coordinates_sizeof(int which);
 
 /* ==== cartesian3_peg_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 40 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 72 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -421,7 +421,7 @@ int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surf
 size_t cartesian3_peg_surface_dynamics_sizeof(int which);
 
 /* ==== cartesian3_peg_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 160 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 112 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

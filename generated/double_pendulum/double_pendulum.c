@@ -847,6 +847,9 @@ CASADI_SYMBOL_EXPORT int double_pendulum_regressor_work_bytes(casadi_int *sz_arg
 
 #include "double_pendulum.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -893,22 +896,67 @@ CASADI_SYMBOL_EXPORT int double_pendulum_regressor_work_bytes(casadi_int *sz_arg
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int double_pendulum_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t double_pendulum_bits;
+#else
+typedef uint64_t double_pendulum_bits;
+#endif
+typedef char double_pendulum_bits_match[sizeof(double_pendulum_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int double_pendulum_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below DOUBLE_PENDULUM_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int double_pendulum_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < DOUBLE_PENDULUM_TINY_INPUT;
-  return any;
+/* One entry of double_pendulum_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void double_pendulum_scan1(const unsigned char* b, double_pendulum_bits* hi, double_pendulum_bits* lo) {
+  double_pendulum_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (double_pendulum_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (double_pendulum_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for double_pendulum_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   DOUBLE_PENDULUM_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < DOUBLE_PENDULUM_TINY_INPUT, on the bits (docs/performance.md). */
+static int double_pendulum_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = DOUBLE_PENDULUM_TINY_INPUT;
+  double_pendulum_bits m_inf, m_tiny, hi = 0, lo = (double_pendulum_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (double_pendulum_bits)(m_inf << 1);
+  m_tiny = (double_pendulum_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    double_pendulum_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    double_pendulum_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    double_pendulum_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    double_pendulum_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) double_pendulum_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (double_pendulum_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below DOUBLE_PENDULUM_TINY_INPUT in magnitude set to 0. */
@@ -964,11 +1012,17 @@ static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_dynamics_in_dense[sizeof(double_pendulum_dynamics_in) == 4 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_dynamics_out_dense[sizeof(double_pendulum_dynamics_out) == 42 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 4);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -983,7 +1037,7 @@ int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (double_pendulum_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->M, 4) || !double_pendulum_finite(out->h, 2) || !double_pendulum_finite(out->g, 2) || !double_pendulum_finite(out->oMf, 16) || !double_pendulum_finite(out->J, 12) || !double_pendulum_finite(out->J_dot_q_dot, 6)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 42)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -1020,11 +1074,17 @@ static void double_pendulum_inverse_dynamics_zero(double_pendulum_inverse_dynami
   for (k = 0; k < 2; ++k) out->tau[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_inverse_dynamics_in_dense[sizeof(double_pendulum_inverse_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_inverse_dynamics_out_dense[sizeof(double_pendulum_inverse_dynamics_out) == 2 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2) || double_pendulum_tiny(in->q_ddot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -1036,7 +1096,7 @@ int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics
   work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (double_pendulum_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->tau, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -1074,11 +1134,17 @@ static void double_pendulum_coriolis_zero(double_pendulum_coriolis_out* out) {
   for (k = 0; k < 4; ++k) out->M_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_coriolis_in_dense[sizeof(double_pendulum_coriolis_in) == 4 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_coriolis_out_dense[sizeof(double_pendulum_coriolis_out) == 8 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 4);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -1089,7 +1155,7 @@ int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_
   work->res[0] = out->C;
   work->res[1] = out->M_dot;
   if (double_pendulum_coriolis(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->C, 4) || !double_pendulum_finite(out->M_dot, 4)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 8)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -1126,11 +1192,17 @@ static void double_pendulum_regressor_zero(double_pendulum_regressor_out* out) {
   for (k = 0; k < 40; ++k) out->Y[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_regressor_in_dense[sizeof(double_pendulum_regressor_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_regressor_out_dense[sizeof(double_pendulum_regressor_out) == 40 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2) || double_pendulum_tiny(in->q_ddot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -1142,7 +1214,7 @@ int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, doubl
   work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (double_pendulum_regressor(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->Y, 40)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 40)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 

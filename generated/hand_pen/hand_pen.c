@@ -10073,6 +10073,9 @@ CASADI_SYMBOL_EXPORT int hand_pen_hand_control_safe_work_bytes(casadi_int *sz_ar
 
 #include "hand_pen.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -10119,22 +10122,67 @@ CASADI_SYMBOL_EXPORT int hand_pen_hand_control_safe_work_bytes(casadi_int *sz_ar
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int hand_pen_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t hand_pen_bits;
+#else
+typedef uint64_t hand_pen_bits;
+#endif
+typedef char hand_pen_bits_match[sizeof(hand_pen_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int hand_pen_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below HAND_PEN_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int hand_pen_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < HAND_PEN_TINY_INPUT;
-  return any;
+/* One entry of hand_pen_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void hand_pen_scan1(const unsigned char* b, hand_pen_bits* hi, hand_pen_bits* lo) {
+  hand_pen_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (hand_pen_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (hand_pen_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for hand_pen_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   HAND_PEN_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < HAND_PEN_TINY_INPUT, on the bits (docs/performance.md). */
+static int hand_pen_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = HAND_PEN_TINY_INPUT;
+  hand_pen_bits m_inf, m_tiny, hi = 0, lo = (hand_pen_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (hand_pen_bits)(m_inf << 1);
+  m_tiny = (hand_pen_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    hand_pen_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    hand_pen_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    hand_pen_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    hand_pen_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) hand_pen_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (hand_pen_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below HAND_PEN_TINY_INPUT in magnitude set to 0. */
@@ -10232,11 +10280,17 @@ static void hand_pen_dynamics_zero(hand_pen_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char hand_pen_dynamics_in_dense[sizeof(hand_pen_dynamics_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char hand_pen_dynamics_out_dense[sizeof(hand_pen_dynamics_out) == 175 * sizeof(casadi_real) ? 1 : -1];
+
 int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out* out, hand_pen_dynamics_workspace* work) {
+  int scan;
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  if (hand_pen_tiny(in->q, 9) || hand_pen_tiny(in->q_dot, 9)) {  /* read as 0 */
+  scan = hand_pen_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     hand_pen_flush(work->flushed.q, 9);
     hand_pen_flush(work->flushed.q_dot, 9);
@@ -10251,7 +10305,7 @@ int hand_pen_dynamics_eval(const hand_pen_dynamics_in* in, hand_pen_dynamics_out
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (hand_pen_dynamics(work->arg, work->res, work->iw, work->w, 0)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_EVAL_FAILED; }
-  if (!hand_pen_finite(out->M, 81) || !hand_pen_finite(out->h, 9) || !hand_pen_finite(out->g, 9) || !hand_pen_finite(out->oMf, 16) || !hand_pen_finite(out->J, 54) || !hand_pen_finite(out->J_dot_q_dot, 6)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
+  if (!hand_pen_finite(out, 175)) { hand_pen_dynamics_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return HAND_PEN_STATUS_OK;
 }
 
@@ -10296,12 +10350,18 @@ static void hand_pen_grasp_zero(hand_pen_grasp_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char hand_pen_grasp_in_dense[sizeof(hand_pen_grasp_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char hand_pen_grasp_out_dense[sizeof(hand_pen_grasp_out) == 195 * sizeof(casadi_real) ? 1 : -1];
+
 int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, hand_pen_grasp_workspace* work) {
+  int scan;
   int status = HAND_PEN_STATUS_OK;
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
-  if (hand_pen_tiny(in->q, 9) || hand_pen_tiny(in->q_dot, 9)) {  /* read as 0 */
+  scan = hand_pen_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     hand_pen_flush(work->flushed.q, 9);
     hand_pen_flush(work->flushed.q_dot, 9);
@@ -10320,7 +10380,7 @@ int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, ha
   work->res[8] = out->pivot_ratio;
   if (hand_pen_grasp(work->arg, work->res, work->iw, work->w, 0)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!hand_pen_finite(out->G, 54) || !hand_pen_finite(out->U_bar, 36) || !hand_pen_finite(out->J_hand, 81) || !hand_pen_finite(out->X_s, 6) || !hand_pen_finite(out->Y, 6) || !hand_pen_finite(out->u, 5) || !hand_pen_finite(out->u_dot, 5) || !hand_pen_finite(out->grasp_residual, 1) || !hand_pen_finite(out->pivot_ratio, 1)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }
+  if (!hand_pen_finite(out, 195)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < HAND_PEN_STATUS_NEAR_SINGULAR) status = HAND_PEN_STATUS_NEAR_SINGULAR;
   if (!(out->grasp_residual[0] <= 0.001) && status < HAND_PEN_STATUS_OFF_MODEL) status = HAND_PEN_STATUS_OFF_MODEL;
@@ -10404,12 +10464,18 @@ static int hand_pen_hand_control_refuse(const hand_pen_hand_control_in* in, hand
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char hand_pen_hand_control_in_dense[sizeof(hand_pen_hand_control_in) == 48 * sizeof(casadi_real) ? 1 : -1];
+typedef char hand_pen_hand_control_out_dense[sizeof(hand_pen_hand_control_out) == 62 * sizeof(casadi_real) ? 1 : -1];
+
 int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand_control_out* out, hand_pen_hand_control_workspace* work) {
+  int scan;
   int status = HAND_PEN_STATUS_OK;
   if (!out) return HAND_PEN_STATUS_NULL_POINTER;
   if (!in || !work) { hand_pen_hand_control_zero(out); return HAND_PEN_STATUS_NULL_POINTER; }
-  if (!hand_pen_finite(in->q, 9) || !hand_pen_finite(in->q_dot, 9) || !hand_pen_finite(in->u_d, 5) || !hand_pen_finite(in->u_dot_d, 5) || !hand_pen_finite(in->u_ddot_d, 5) || !hand_pen_finite(in->lambda_d, 1) || !hand_pen_finite(in->f_meas, 6) || !hand_pen_finite(in->z, 1) || !hand_pen_finite(in->k_p, 1) || !hand_pen_finite(in->k_v, 1) || !hand_pen_finite(in->k_f, 1) || !hand_pen_finite(in->dt, 1) || !hand_pen_finite(in->mu, 1) || !hand_pen_finite(in->margin, 1) || !hand_pen_finite(in->s_max, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_NONFINITE_INPUT);
-  if (hand_pen_tiny(in->q, 9) || hand_pen_tiny(in->q_dot, 9) || hand_pen_tiny(in->u_d, 5) || hand_pen_tiny(in->u_dot_d, 5) || hand_pen_tiny(in->u_ddot_d, 5) || hand_pen_tiny(in->lambda_d, 1) || hand_pen_tiny(in->f_meas, 6) || hand_pen_tiny(in->z, 1) || hand_pen_tiny(in->k_p, 1) || hand_pen_tiny(in->k_v, 1) || hand_pen_tiny(in->k_f, 1) || hand_pen_tiny(in->dt, 1) || hand_pen_tiny(in->mu, 1) || hand_pen_tiny(in->margin, 1) || hand_pen_tiny(in->s_max, 1)) {  /* read as 0 */
+  scan = hand_pen_scan(in, 48);  /* every input, one pass */
+  if (scan < 0) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     hand_pen_flush(work->flushed.q, 9);
     hand_pen_flush(work->flushed.q_dot, 9);
@@ -10469,7 +10535,7 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
   work->res[15] = out->pivot_ratio;
   if (hand_pen_hand_control(work->arg, work->res, work->iw, work->w, 0)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!hand_pen_finite(out->tau, 9) || !hand_pen_finite(out->tau_unsaturated, 9) || !hand_pen_finite(out->tau_safe, 9) || !hand_pen_finite(out->u, 5) || !hand_pen_finite(out->u_dot, 5) || !hand_pen_finite(out->lambda, 1) || !hand_pen_finite(out->e_r, 5) || !hand_pen_finite(out->e_f, 1) || !hand_pen_finite(out->z_next, 1) || !hand_pen_finite(out->f_c, 9) || !hand_pen_finite(out->squeeze, 1) || !hand_pen_finite(out->margins, 3) || !hand_pen_finite(out->friction_margin, 1) || !hand_pen_finite(out->grasp_residual, 1) || !hand_pen_finite(out->residual, 1) || !hand_pen_finite(out->pivot_ratio, 1)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_NONFINITE_OUTPUT);
+  if (!hand_pen_finite(out, 62)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < HAND_PEN_STATUS_NEAR_SINGULAR) status = HAND_PEN_STATUS_NEAR_SINGULAR;
   if (!(out->friction_margin[0] >= 0) && status < HAND_PEN_STATUS_MARGIN_NOT_REACHED) status = HAND_PEN_STATUS_MARGIN_NOT_REACHED;

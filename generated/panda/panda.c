@@ -11007,6 +11007,9 @@ CASADI_SYMBOL_EXPORT int panda_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 
 #include "panda.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -11053,22 +11056,67 @@ CASADI_SYMBOL_EXPORT int panda_regressor_work_bytes(casadi_int *sz_arg, casadi_i
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_bits;
+#else
+typedef uint64_t panda_bits;
+#endif
+typedef char panda_bits_match[sizeof(panda_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_TINY_INPUT;
-  return any;
+/* One entry of panda_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_scan1(const unsigned char* b, panda_bits* hi, panda_bits* lo) {
+  panda_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_TINY_INPUT;
+  panda_bits m_inf, m_tiny, hi = 0, lo = (panda_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_bits)(m_inf << 1);
+  m_tiny = (panda_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_TINY_INPUT in magnitude set to 0. */
@@ -11129,11 +11177,17 @@ static void panda_dynamics_zero(panda_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_dynamics_in_dense[sizeof(panda_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_dynamics_out_dense[sizeof(panda_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_dynamics_eval(const panda_dynamics_in* in, panda_dynamics_out* out, panda_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_dynamics_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
-  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_flush(work->flushed.q, 7);
     panda_flush(work->flushed.q_dot, 7);
@@ -11148,7 +11202,7 @@ int panda_dynamics_eval(const panda_dynamics_in* in, panda_dynamics_out* out, pa
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_dynamics_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->M, 49) || !panda_finite(out->h, 7) || !panda_finite(out->g, 7) || !panda_finite(out->oMf, 16) || !panda_finite(out->J, 42) || !panda_finite(out->J_dot_q_dot, 6)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out, 127)) { panda_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_STATUS_OK;
 }
 
@@ -11185,11 +11239,17 @@ static void panda_inverse_dynamics_zero(panda_inverse_dynamics_out* out) {
   for (k = 0; k < 7; ++k) out->tau[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_inverse_dynamics_in_dense[sizeof(panda_inverse_dynamics_in) == 21 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_inverse_dynamics_out_dense[sizeof(panda_inverse_dynamics_out) == 7 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_inverse_dynamics_eval(const panda_inverse_dynamics_in* in, panda_inverse_dynamics_out* out, panda_inverse_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7) || !panda_finite(in->q_ddot, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
-  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7) || panda_tiny(in->q_ddot, 7)) {  /* read as 0 */
+  scan = panda_scan(in, 21);  /* every input, one pass */
+  if (scan < 0) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_flush(work->flushed.q, 7);
     panda_flush(work->flushed.q_dot, 7);
@@ -11201,7 +11261,7 @@ int panda_inverse_dynamics_eval(const panda_inverse_dynamics_in* in, panda_inver
   work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (panda_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->tau, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out, 7)) { panda_inverse_dynamics_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_STATUS_OK;
 }
 
@@ -11239,11 +11299,17 @@ static void panda_coriolis_zero(panda_coriolis_out* out) {
   for (k = 0; k < 49; ++k) out->M_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_coriolis_in_dense[sizeof(panda_coriolis_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_coriolis_out_dense[sizeof(panda_coriolis_out) == 98 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_coriolis_eval(const panda_coriolis_in* in, panda_coriolis_out* out, panda_coriolis_workspace* work) {
+  int scan;
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_coriolis_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
-  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_flush(work->flushed.q, 7);
     panda_flush(work->flushed.q_dot, 7);
@@ -11254,7 +11320,7 @@ int panda_coriolis_eval(const panda_coriolis_in* in, panda_coriolis_out* out, pa
   work->res[0] = out->C;
   work->res[1] = out->M_dot;
   if (panda_coriolis(work->arg, work->res, work->iw, work->w, 0)) { panda_coriolis_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->C, 49) || !panda_finite(out->M_dot, 49)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out, 98)) { panda_coriolis_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_STATUS_OK;
 }
 
@@ -11293,11 +11359,17 @@ static void panda_euler_pose_zero(panda_euler_pose_out* out) {
   for (k = 0; k < 42; ++k) out->J_A[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_euler_pose_in_dense[sizeof(panda_euler_pose_in) == 7 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_euler_pose_out_dense[sizeof(panda_euler_pose_out) == 84 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_euler_pose_eval(const panda_euler_pose_in* in, panda_euler_pose_out* out, panda_euler_pose_workspace* work) {
+  int scan;
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_euler_pose_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7)) { panda_euler_pose_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
-  if (panda_tiny(in->q, 7)) {  /* read as 0 */
+  scan = panda_scan(in, 7);  /* every input, one pass */
+  if (scan < 0) { panda_euler_pose_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_flush(work->flushed.q, 7);
     in = &work->flushed;
@@ -11307,7 +11379,7 @@ int panda_euler_pose_eval(const panda_euler_pose_in* in, panda_euler_pose_out* o
   work->res[1] = out->P;
   work->res[2] = out->J_A;
   if (panda_euler_pose(work->arg, work->res, work->iw, work->w, 0)) { panda_euler_pose_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->X, 6) || !panda_finite(out->P, 36) || !panda_finite(out->J_A, 42)) { panda_euler_pose_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out, 84)) { panda_euler_pose_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_STATUS_OK;
 }
 
@@ -11344,11 +11416,17 @@ static void panda_regressor_zero(panda_regressor_out* out) {
   for (k = 0; k < 490; ++k) out->Y[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_regressor_in_dense[sizeof(panda_regressor_in) == 21 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_regressor_out_dense[sizeof(panda_regressor_out) == 490 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_regressor_eval(const panda_regressor_in* in, panda_regressor_out* out, panda_regressor_workspace* work) {
+  int scan;
   if (!out) return PANDA_STATUS_NULL_POINTER;
   if (!in || !work) { panda_regressor_zero(out); return PANDA_STATUS_NULL_POINTER; }
-  if (!panda_finite(in->q, 7) || !panda_finite(in->q_dot, 7) || !panda_finite(in->q_ddot, 7)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
-  if (panda_tiny(in->q, 7) || panda_tiny(in->q_dot, 7) || panda_tiny(in->q_ddot, 7)) {  /* read as 0 */
+  scan = panda_scan(in, 21);  /* every input, one pass */
+  if (scan < 0) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_flush(work->flushed.q, 7);
     panda_flush(work->flushed.q_dot, 7);
@@ -11360,7 +11438,7 @@ int panda_regressor_eval(const panda_regressor_in* in, panda_regressor_out* out,
   work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (panda_regressor(work->arg, work->res, work->iw, work->w, 0)) { panda_regressor_zero(out); return PANDA_STATUS_EVAL_FAILED; }
-  if (!panda_finite(out->Y, 490)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_finite(out, 490)) { panda_regressor_zero(out); return PANDA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_STATUS_OK;
 }
 

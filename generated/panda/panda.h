@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_dynamics_eval                      <= 1312 bytes
- *   panda_inverse_dynamics_eval              <= 896 bytes
+ *   panda_dynamics_eval                      <= 1280 bytes
+ *   panda_inverse_dynamics_eval              <= 912 bytes
  *   panda_coriolis_eval                      <= 2480 bytes
- *   panda_euler_pose_eval                    <= 512 bytes
- *   panda_regressor_eval                     <= 928 bytes
+ *   panda_euler_pose_eval                    <= 528 bytes
+ *   panda_regressor_eval                     <= 944 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_STATUS_* below. A refusal takes precedence over a
@@ -163,7 +163,7 @@ int panda_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -233,7 +233,7 @@ int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamic
 size_t panda_dynamics_sizeof(int which);
 
 /* ==== panda_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 912 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -333,7 +333,7 @@ int panda_coriolis_eval_batch(long n, const panda_coriolis_in* in, panda_corioli
 size_t panda_coriolis_sizeof(int which);
 
 /* ==== panda_euler_pose(q) -> (X, P, J_A) ====
- * Derived in hybridgen.derive.robot. Stack: <= 512 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 528 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -385,7 +385,7 @@ int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_eul
 size_t panda_euler_pose_sizeof(int which);
 
 /* ==== panda_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 928 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 944 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -33471,6 +33471,9 @@ CASADI_SYMBOL_EXPORT int panda_parallel_parallel_output_feedback_init_work_bytes
 
 #include "panda_parallel.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -33517,22 +33520,67 @@ CASADI_SYMBOL_EXPORT int panda_parallel_parallel_output_feedback_init_work_bytes
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_parallel_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_parallel_bits;
+#else
+typedef uint64_t panda_parallel_bits;
+#endif
+typedef char panda_parallel_bits_match[sizeof(panda_parallel_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_parallel_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_PARALLEL_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_parallel_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_PARALLEL_TINY_INPUT;
-  return any;
+/* One entry of panda_parallel_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_parallel_scan1(const unsigned char* b, panda_parallel_bits* hi, panda_parallel_bits* lo) {
+  panda_parallel_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_parallel_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_parallel_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_parallel_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_PARALLEL_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_PARALLEL_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_parallel_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_PARALLEL_TINY_INPUT;
+  panda_parallel_bits m_inf, m_tiny, hi = 0, lo = (panda_parallel_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_parallel_bits)(m_inf << 1);
+  m_tiny = (panda_parallel_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_parallel_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_parallel_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_parallel_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_parallel_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_parallel_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_parallel_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_PARALLEL_TINY_INPUT in magnitude set to 0. */
@@ -33621,11 +33669,17 @@ static void panda_parallel_dynamics_zero(panda_parallel_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_dynamics_in_dense[sizeof(panda_parallel_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_dynamics_out_dense[sizeof(panda_parallel_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_dynamics_eval(const panda_parallel_dynamics_in* in, panda_parallel_dynamics_out* out, panda_parallel_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7)) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -33640,7 +33694,7 @@ int panda_parallel_dynamics_eval(const panda_parallel_dynamics_in* in, panda_par
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_parallel_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!panda_parallel_finite(out->M, 49) || !panda_parallel_finite(out->h, 7) || !panda_parallel_finite(out->g, 7) || !panda_parallel_finite(out->oMf, 16) || !panda_parallel_finite(out->J, 42) || !panda_parallel_finite(out->J_dot_q_dot, 6)) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_parallel_finite(out, 127)) { panda_parallel_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_PARALLEL_STATUS_OK;
 }
 
@@ -33686,12 +33740,18 @@ static void panda_parallel_task_space_dynamics_zero(panda_parallel_task_space_dy
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_task_space_dynamics_in_dense[sizeof(panda_parallel_task_space_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_task_space_dynamics_out_dense[sizeof(panda_parallel_task_space_dynamics_out) == 64 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_task_space_dynamics_eval(const panda_parallel_task_space_dynamics_in* in, panda_parallel_task_space_dynamics_out* out, panda_parallel_task_space_dynamics_workspace* work) {
+  int scan;
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7)) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -33711,7 +33771,7 @@ int panda_parallel_task_space_dynamics_eval(const panda_parallel_task_space_dyna
   work->res[9] = out->pivot_ratio;
   if (panda_parallel_task_space_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->x, 3) || !panda_parallel_finite(out->x_dot, 3) || !panda_parallel_finite(out->J_A, 21) || !panda_parallel_finite(out->Jdot_qdot, 3) || !panda_parallel_finite(out->B, 9) || !panda_parallel_finite(out->C, 9) || !panda_parallel_finite(out->Bdot, 9) || !panda_parallel_finite(out->g, 3) || !panda_parallel_finite(out->mu_N, 3) || !panda_parallel_finite(out->pivot_ratio, 1)) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_parallel_finite(out, 64)) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -33750,11 +33810,17 @@ static void panda_parallel_gravity_regressor_zero(panda_parallel_gravity_regress
   for (k = 0; k < 196; ++k) out->G_q[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_gravity_regressor_in_dense[sizeof(panda_parallel_gravity_regressor_in) == 7 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_gravity_regressor_out_dense[sizeof(panda_parallel_gravity_regressor_out) == 196 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_gravity_regressor_eval(const panda_parallel_gravity_regressor_in* in, panda_parallel_gravity_regressor_out* out, panda_parallel_gravity_regressor_workspace* work) {
+  int scan;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7)) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (panda_parallel_tiny(in->q, 7)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 7);  /* every input, one pass */
+  if (scan < 0) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     in = &work->flushed;
@@ -33762,7 +33828,7 @@ int panda_parallel_gravity_regressor_eval(const panda_parallel_gravity_regressor
   work->arg[0] = in->q;
   work->res[0] = out->G_q;
   if (panda_parallel_gravity_regressor(work->arg, work->res, work->iw, work->w, 0)) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!panda_parallel_finite(out->G_q, 196)) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_parallel_finite(out, 196)) { panda_parallel_gravity_regressor_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_PARALLEL_STATUS_OK;
 }
 
@@ -33837,12 +33903,18 @@ static int panda_parallel_parallel_inverse_dynamics_refuse(const panda_parallel_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_parallel_inverse_dynamics_in_dense[sizeof(panda_parallel_parallel_inverse_dynamics_in) == 39 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_parallel_inverse_dynamics_out_dense[sizeof(panda_parallel_parallel_inverse_dynamics_out) == 38 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_parallel_inverse_dynamics_eval(const panda_parallel_parallel_inverse_dynamics_in* in, panda_parallel_parallel_inverse_dynamics_out* out, panda_parallel_parallel_inverse_dynamics_workspace* work) {
+  int scan;
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_inverse_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->x_d_dot, 3) || !panda_parallel_finite(in->x_d_ddot, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->m_d, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->x_d_dot, 3) || panda_parallel_tiny(in->x_d_ddot, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->m_d, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 39);  /* every input, one pass */
+  if (scan < 0) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -33896,7 +33968,7 @@ int panda_parallel_parallel_inverse_dynamics_eval(const panda_parallel_parallel_
   if (panda_parallel_parallel_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_EVAL_FAILED);
   if (!(out->gain_margin[0] > 0)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->a, 3) || !panda_parallel_finite(out->delta_x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->z_next, 3) || !panda_parallel_finite(out->gain_margin, 1) || !panda_parallel_finite(out->pivot_ratio, 1)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!panda_parallel_finite(out, 38)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -33987,12 +34059,18 @@ static int panda_parallel_parallel_passivity_refuse(const panda_parallel_paralle
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_parallel_passivity_in_dense[sizeof(panda_parallel_parallel_passivity_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_parallel_passivity_out_dense[sizeof(panda_parallel_parallel_passivity_out) == 43 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_parallel_passivity_eval(const panda_parallel_parallel_passivity_in* in, panda_parallel_parallel_passivity_out* out, panda_parallel_parallel_passivity_workspace* work) {
+  int scan;
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_passivity_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->x_d_dot, 3) || !panda_parallel_finite(in->x_d_ddot, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->lambda_1, 1) || !panda_parallel_finite(in->lambda_2, 1) || !panda_parallel_finite(in->k_N, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->x_d_dot, 3) || panda_parallel_tiny(in->x_d_ddot, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->lambda_1, 1) || panda_parallel_tiny(in->lambda_2, 1) || panda_parallel_tiny(in->k_N, 1)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34040,7 +34118,7 @@ int panda_parallel_parallel_passivity_eval(const panda_parallel_parallel_passivi
   work->res[10] = out->pivot_ratio;
   if (panda_parallel_parallel_passivity(work->arg, work->res, work->iw, work->w, 0)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->r, 3) || !panda_parallel_finite(out->r_dot, 3) || !panda_parallel_finite(out->e, 3) || !panda_parallel_finite(out->delta_x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->z_next, 3) || !panda_parallel_finite(out->pivot_ratio, 1)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!panda_parallel_finite(out, 43)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -34128,12 +34206,18 @@ static int panda_parallel_parallel_pid_refuse(const panda_parallel_parallel_pid_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_parallel_pid_in_dense[sizeof(panda_parallel_parallel_pid_in) == 60 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_parallel_pid_out_dense[sizeof(panda_parallel_parallel_pid_out) == 34 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, panda_parallel_parallel_pid_out* out, panda_parallel_parallel_pid_workspace* work) {
+  int scan;
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_pid_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 3) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1) || !panda_parallel_finite(in->theta_hat, 28)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 3) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1) || panda_parallel_tiny(in->theta_hat, 28)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 60);  /* every input, one pass */
+  if (scan < 0) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34179,7 +34263,7 @@ int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, p
   work->res[7] = out->pivot_ratio;
   if (panda_parallel_parallel_pid(work->arg, work->res, work->iw, work->w, 0)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->z_next, 3) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->pivot_ratio, 1)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!panda_parallel_finite(out, 34)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -34267,12 +34351,18 @@ static int panda_parallel_parallel_pid_adaptive_gravity_refuse(const panda_paral
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_parallel_pid_adaptive_gravity_in_dense[sizeof(panda_parallel_parallel_pid_adaptive_gravity_in) == 62 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_parallel_pid_adaptive_gravity_out_dense[sizeof(panda_parallel_parallel_pid_adaptive_gravity_out) == 62 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_parallel_pid_adaptive_gravity_in* in, panda_parallel_parallel_pid_adaptive_gravity_out* out, panda_parallel_parallel_pid_adaptive_gravity_workspace* work) {
+  int scan;
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_pid_adaptive_gravity_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 31) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1) || !panda_parallel_finite(in->nu, 1) || !panda_parallel_finite(in->delta, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 31) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1) || panda_parallel_tiny(in->nu, 1) || panda_parallel_tiny(in->delta, 1)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 62);  /* every input, one pass */
+  if (scan < 0) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34322,7 +34412,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_paral
   work->res[7] = out->pivot_ratio;
   if (panda_parallel_parallel_pid_adaptive_gravity(work->arg, work->res, work->iw, work->w, 0)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->z_next, 31) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->pivot_ratio, 1)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!panda_parallel_finite(out, 62)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -34413,12 +34503,18 @@ static int panda_parallel_parallel_output_feedback_refuse(const panda_parallel_p
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_parallel_output_feedback_in_dense[sizeof(panda_parallel_parallel_output_feedback_in) == 47 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_parallel_output_feedback_out_dense[sizeof(panda_parallel_parallel_output_feedback_out) == 52 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_output_feedback_in* in, panda_parallel_parallel_output_feedback_out* out, panda_parallel_parallel_output_feedback_workspace* work) {
+  int scan;
   int status = PANDA_PARALLEL_STATUS_OK;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_output_feedback_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->q_dot, 7) || !panda_parallel_finite(in->x_d, 3) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->z, 16) || !panda_parallel_finite(in->dt, 1) || !panda_parallel_finite(in->k_P, 1) || !panda_parallel_finite(in->k_D, 1) || !panda_parallel_finite(in->k_F, 1) || !panda_parallel_finite(in->k_I, 1) || !panda_parallel_finite(in->k_N, 1) || !panda_parallel_finite(in->alpha, 1) || !panda_parallel_finite(in->beta, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->q_dot, 7) || panda_parallel_tiny(in->x_d, 3) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->z, 16) || panda_parallel_tiny(in->dt, 1) || panda_parallel_tiny(in->k_P, 1) || panda_parallel_tiny(in->k_D, 1) || panda_parallel_tiny(in->k_F, 1) || panda_parallel_tiny(in->k_I, 1) || panda_parallel_tiny(in->k_N, 1) || panda_parallel_tiny(in->alpha, 1) || panda_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 47);  /* every input, one pass */
+  if (scan < 0) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.q_dot, 7);
@@ -34472,7 +34568,7 @@ int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_o
   if (panda_parallel_parallel_output_feedback(work->arg, work->res, work->iw, work->w, 0)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_EVAL_FAILED);
   if (!(out->gain_margin[0] > 0)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_parallel_finite(out->tau, 7) || !panda_parallel_finite(out->tau_unsaturated, 7) || !panda_parallel_finite(out->tau_safe, 7) || !panda_parallel_finite(out->z_next, 16) || !panda_parallel_finite(out->u, 3) || !panda_parallel_finite(out->x, 3) || !panda_parallel_finite(out->delta_f, 3) || !panda_parallel_finite(out->pivot_ratio, 1) || !panda_parallel_finite(out->v, 3) || !panda_parallel_finite(out->k_phi, 1) || !panda_parallel_finite(out->gain_margin, 1)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!panda_parallel_finite(out, 52)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -34524,11 +34620,17 @@ static void panda_parallel_parallel_output_feedback_init_zero(panda_parallel_par
   for (k = 0; k < 16; ++k) out->z0[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_parallel_parallel_output_feedback_init_in_dense[sizeof(panda_parallel_parallel_output_feedback_init_in) == 15 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_parallel_parallel_output_feedback_init_out_dense[sizeof(panda_parallel_parallel_output_feedback_init_out) == 16 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_parallel_parallel_output_feedback_init_eval(const panda_parallel_parallel_output_feedback_init_in* in, panda_parallel_parallel_output_feedback_init_out* out, panda_parallel_parallel_output_feedback_init_workspace* work) {
+  int scan;
   if (!out) return PANDA_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { panda_parallel_parallel_output_feedback_init_zero(out); return PANDA_PARALLEL_STATUS_NULL_POINTER; }
-  if (!panda_parallel_finite(in->q, 7) || !panda_parallel_finite(in->f_d, 3) || !panda_parallel_finite(in->f_meas, 3) || !panda_parallel_finite(in->alpha, 1) || !panda_parallel_finite(in->beta, 1)) { panda_parallel_parallel_output_feedback_init_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (panda_parallel_tiny(in->q, 7) || panda_parallel_tiny(in->f_d, 3) || panda_parallel_tiny(in->f_meas, 3) || panda_parallel_tiny(in->alpha, 1) || panda_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  scan = panda_parallel_scan(in, 15);  /* every input, one pass */
+  if (scan < 0) { panda_parallel_parallel_output_feedback_init_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_parallel_flush(work->flushed.q, 7);
     panda_parallel_flush(work->flushed.f_d, 3);
@@ -34546,7 +34648,7 @@ int panda_parallel_parallel_output_feedback_init_eval(const panda_parallel_paral
   work->arg[4] = in->beta;
   work->res[0] = out->z0;
   if (panda_parallel_parallel_output_feedback_init(work->arg, work->res, work->iw, work->w, 0)) { panda_parallel_parallel_output_feedback_init_zero(out); return PANDA_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!panda_parallel_finite(out->z0, 16)) { panda_parallel_parallel_output_feedback_init_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_parallel_finite(out, 16)) { panda_parallel_parallel_output_feedback_init_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_PARALLEL_STATUS_OK;
 }
 

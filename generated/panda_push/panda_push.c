@@ -12414,6 +12414,9 @@ CASADI_SYMBOL_EXPORT int panda_push_special_basis_work_bytes(casadi_int *sz_arg,
 
 #include "panda_push.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -12460,22 +12463,67 @@ CASADI_SYMBOL_EXPORT int panda_push_special_basis_work_bytes(casadi_int *sz_arg,
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_push_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_push_bits;
+#else
+typedef uint64_t panda_push_bits;
+#endif
+typedef char panda_push_bits_match[sizeof(panda_push_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_push_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_PUSH_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_push_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_PUSH_TINY_INPUT;
-  return any;
+/* One entry of panda_push_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_push_scan1(const unsigned char* b, panda_push_bits* hi, panda_push_bits* lo) {
+  panda_push_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_push_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_push_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_push_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_PUSH_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_PUSH_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_push_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_PUSH_TINY_INPUT;
+  panda_push_bits m_inf, m_tiny, hi = 0, lo = (panda_push_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_push_bits)(m_inf << 1);
+  m_tiny = (panda_push_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_push_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_push_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_push_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_push_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_push_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_push_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_PUSH_TINY_INPUT in magnitude set to 0. */
@@ -12485,32 +12533,39 @@ static void panda_push_flush(casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int panda_push_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  for (; j < n * n; ++j) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int panda_push_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!panda_push_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12593,11 +12648,17 @@ static void panda_push_dynamics_zero(panda_push_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_dynamics_in_dense[sizeof(panda_push_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_dynamics_out_dense[sizeof(panda_push_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_push_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.q, 7);
     panda_push_flush(work->flushed.q_dot, 7);
@@ -12612,7 +12673,7 @@ int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynami
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_push_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
-  if (!panda_push_finite(out->M, 49) || !panda_push_finite(out->h, 7) || !panda_push_finite(out->g, 7) || !panda_push_finite(out->oMf, 16) || !panda_push_finite(out->J, 42) || !panda_push_finite(out->J_dot_q_dot, 6)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 127)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_PUSH_STATUS_OK;
 }
 
@@ -12653,12 +12714,18 @@ static void panda_push_contact_zero(panda_push_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_contact_in_dense[sizeof(panda_push_contact_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_contact_out_dense[sizeof(panda_push_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->v_e, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7) || panda_push_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = panda_push_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.q, 7);
     panda_push_flush(work->flushed.q_dot, 7);
@@ -12675,7 +12742,7 @@ int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_
   work->res[4] = out->pivot_ratio;
   if (panda_push_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->N, 6) || !panda_push_finite(out->T, 30) || !panda_push_finite(out->T_dot_beta, 6) || !panda_push_finite(out->theta, 6) || !panda_push_finite(out->pivot_ratio, 1)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 49)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
@@ -12753,12 +12820,18 @@ static int panda_push_unknown_env_control_refuse(const panda_push_unknown_env_co
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_unknown_env_control_in_dense[sizeof(panda_push_unknown_env_control_in) == 63 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_unknown_env_control_out_dense[sizeof(panda_push_unknown_env_control_out) == 108 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_control_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->u_m, 5) || !panda_push_finite(in->u_f, 1) || !panda_push_finite(in->tau_0, 7)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_INPUT);
-  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7) || panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->u_m, 5) || panda_push_tiny(in->u_f, 1) || panda_push_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_push_scan(in, 63);  /* every input, one pass */
+  if (scan < 0) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.q, 7);
     panda_push_flush(work->flushed.q_dot, 7);
@@ -12790,7 +12863,7 @@ int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in*
   if (panda_push_unknown_env_control(work->arg, work->res, work->iw, work->w, 0)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->tau, 7) || !panda_push_finite(out->tau_unsaturated, 7) || !panda_push_finite(out->tau_safe, 7) || !panda_push_finite(out->f_r, 6) || !panda_push_finite(out->Phi_r, 36) || !panda_push_finite(out->b_r, 6) || !panda_push_finite(out->T1, 30) || !panda_push_finite(out->S2, 6) || !panda_push_finite(out->Phi_22_r, 1) || !panda_push_finite(out->pivot_ratio, 1) || !panda_push_finite(out->orthogonality, 1)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_OUTPUT);
+  if (!panda_push_finite(out, 108)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -12849,12 +12922,18 @@ static void panda_push_unknown_env_contact_zero(panda_push_unknown_env_contact_o
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_unknown_env_contact_in_dense[sizeof(panda_push_unknown_env_contact_in) == 132 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_unknown_env_contact_out_dense[sizeof(panda_push_unknown_env_contact_out) == 22 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->Phi_r, 36) || !panda_push_finite(in->b_r, 6) || !panda_push_finite(in->f_r, 6) || !panda_push_finite(in->Phi_e, 36) || !panda_push_finite(in->b_e, 6) || !panda_push_finite(in->b_c, 6)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->Phi_r, 36) || panda_push_tiny(in->b_r, 6) || panda_push_tiny(in->f_r, 6) || panda_push_tiny(in->Phi_e, 36) || panda_push_tiny(in->b_e, 6) || panda_push_tiny(in->b_c, 6)) {  /* read as 0 */
+  scan = panda_push_scan(in, 132);  /* every input, one pass */
+  if (scan < 0) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.S1, 30);
     panda_push_flush(work->flushed.T2, 6);
@@ -12887,7 +12966,7 @@ int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in*
   if (panda_push_unknown_env_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->a1_r, 5) || !panda_push_finite(out->a2_r, 1) || !panda_push_finite(out->f2_c, 1) || !panda_push_finite(out->a2_e, 1) || !panda_push_finite(out->a_r, 6) || !panda_push_finite(out->f_c, 6) || !panda_push_finite(out->pivot_ratio, 1) || !panda_push_finite(out->orthogonality, 1)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 22)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
@@ -12929,12 +13008,18 @@ static void panda_push_special_basis_zero(panda_push_special_basis_out* out) {
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_special_basis_in_dense[sizeof(panda_push_special_basis_in) == 72 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_special_basis_out_dense[sizeof(panda_push_special_basis_out) == 38 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->Phi_r, 36)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->Phi_r, 36)) {  /* read as 0 */
+  scan = panda_push_scan(in, 72);  /* every input, one pass */
+  if (scan < 0) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.S1, 30);
     panda_push_flush(work->flushed.T2, 6);
@@ -12952,7 +13037,7 @@ int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_p
   if (panda_push_special_basis(work->arg, work->res, work->iw, work->w, 0)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->T1, 30) || !panda_push_finite(out->S2, 6) || !panda_push_finite(out->pivot_ratio, 1) || !panda_push_finite(out->orthogonality, 1)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 38)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;

@@ -11851,6 +11851,9 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_force_control_safe_work_bytes(casadi_
 
 #include "panda_rigid_plane.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -11897,22 +11900,67 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_force_control_safe_work_bytes(casadi_
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_rigid_plane_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_rigid_plane_bits;
+#else
+typedef uint64_t panda_rigid_plane_bits;
+#endif
+typedef char panda_rigid_plane_bits_match[sizeof(panda_rigid_plane_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_rigid_plane_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_RIGID_PLANE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_rigid_plane_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_RIGID_PLANE_TINY_INPUT;
-  return any;
+/* One entry of panda_rigid_plane_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_rigid_plane_scan1(const unsigned char* b, panda_rigid_plane_bits* hi, panda_rigid_plane_bits* lo) {
+  panda_rigid_plane_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_rigid_plane_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_rigid_plane_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_rigid_plane_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_RIGID_PLANE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_RIGID_PLANE_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_rigid_plane_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_RIGID_PLANE_TINY_INPUT;
+  panda_rigid_plane_bits m_inf, m_tiny, hi = 0, lo = (panda_rigid_plane_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_rigid_plane_bits)(m_inf << 1);
+  m_tiny = (panda_rigid_plane_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_rigid_plane_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_rigid_plane_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_rigid_plane_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_rigid_plane_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_rigid_plane_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_rigid_plane_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_RIGID_PLANE_TINY_INPUT in magnitude set to 0. */
@@ -11929,32 +11977,39 @@ static int panda_rigid_plane_positive(const casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int panda_rigid_plane_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  for (; j < n * n; ++j) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int panda_rigid_plane_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!panda_rigid_plane_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12028,11 +12083,17 @@ static void panda_rigid_plane_dynamics_zero(panda_rigid_plane_dynamics_out* out)
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_dynamics_in_dense[sizeof(panda_rigid_plane_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_dynamics_out_dense[sizeof(panda_rigid_plane_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12047,7 +12108,7 @@ int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, pan
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_rigid_plane_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
-  if (!panda_rigid_plane_finite(out->M, 49) || !panda_rigid_plane_finite(out->h, 7) || !panda_rigid_plane_finite(out->g, 7) || !panda_rigid_plane_finite(out->oMf, 16) || !panda_rigid_plane_finite(out->J, 42) || !panda_rigid_plane_finite(out->J_dot_q_dot, 6)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 127)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_RIGID_PLANE_STATUS_OK;
 }
 
@@ -12088,12 +12149,18 @@ static void panda_rigid_plane_environment_zero(panda_rigid_plane_environment_out
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_environment_in_dense[sizeof(panda_rigid_plane_environment_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_environment_out_dense[sizeof(panda_rigid_plane_environment_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.s, 3);
     panda_rigid_plane_flush(work->flushed.s_dot, 3);
@@ -12108,7 +12175,7 @@ int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* i
   work->res[4] = out->pivot_ratio;
   if (panda_rigid_plane_environment(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->p, 6) || !panda_rigid_plane_finite(out->T, 18) || !panda_rigid_plane_finite(out->T_dot_s_dot, 6) || !panda_rigid_plane_finite(out->Y, 18) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 49)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12153,12 +12220,18 @@ static void panda_rigid_plane_coupled_dynamics_zero(panda_rigid_plane_coupled_dy
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_coupled_dynamics_in_dense[sizeof(panda_rigid_plane_coupled_dynamics_in) == 27 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_coupled_dynamics_out_dense[sizeof(panda_rigid_plane_coupled_dynamics_out) == 91 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3) || !panda_rigid_plane_finite(in->u, 7)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3) || panda_rigid_plane_tiny(in->u, 7)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 27);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12181,7 +12254,7 @@ int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dyna
   work->res[6] = out->pivot_ratio;
   if (panda_rigid_plane_coupled_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->Q, 36) || !panda_rigid_plane_finite(out->m, 6) || !panda_rigid_plane_finite(out->Q_hat, 36) || !panda_rigid_plane_finite(out->m_hat, 6) || !panda_rigid_plane_finite(out->lambda_R, 3) || !panda_rigid_plane_finite(out->s_ddot_K, 3) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 91)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12224,12 +12297,18 @@ static void panda_rigid_plane_filter_measures_zero(panda_rigid_plane_filter_meas
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_filter_measures_in_dense[sizeof(panda_rigid_plane_filter_measures_in) == 51 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_filter_measures_out_dense[sizeof(panda_rigid_plane_filter_measures_out) == 9 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->v_m, 6) || !panda_rigid_plane_finite(in->F_m, 6) || !panda_rigid_plane_finite(in->W, 36)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->v_m, 6) || panda_rigid_plane_tiny(in->F_m, 6) || panda_rigid_plane_tiny(in->W, 36)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 51);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.s, 3);
     panda_rigid_plane_flush(work->flushed.v_m, 6);
@@ -12249,7 +12328,7 @@ int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measur
   work->res[4] = out->pivot_ratio;
   if (panda_rigid_plane_filter_measures(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->s_dot, 3) || !panda_rigid_plane_finite(out->lambda, 3) || !panda_rigid_plane_finite(out->residual_v, 1) || !panda_rigid_plane_finite(out->residual_F, 1) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 9)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12294,12 +12373,18 @@ static void panda_rigid_plane_environment_coordinates_zero(panda_rigid_plane_env
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_environment_coordinates_in_dense[sizeof(panda_rigid_plane_environment_coordinates_in) == 23 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_environment_coordinates_out_dense[sizeof(panda_rigid_plane_environment_coordinates_out) == 19 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s_guess, 3) || !panda_rigid_plane_finite(in->A, 6)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s_guess, 3) || panda_rigid_plane_tiny(in->A, 6)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 23);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12321,7 +12406,7 @@ int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_envir
   work->res[6] = out->pivot_ratio;
   if (panda_rigid_plane_environment_coordinates(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->s, 3) || !panda_rigid_plane_finite(out->p, 6) || !panda_rigid_plane_finite(out->v, 6) || !panda_rigid_plane_finite(out->residual, 1) || !panda_rigid_plane_finite(out->iterations, 1) || !panda_rigid_plane_finite(out->converged, 1) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 19)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED) status = PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED;
@@ -12396,12 +12481,18 @@ static int panda_rigid_plane_force_control_refuse(const panda_rigid_plane_force_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_force_control_in_dense[sizeof(panda_rigid_plane_force_control_in) == 69 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_force_control_out_dense[sizeof(panda_rigid_plane_force_control_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_force_control_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3) || !panda_rigid_plane_finite(in->lambda_m, 3) || !panda_rigid_plane_finite(in->s_K_des, 3) || !panda_rigid_plane_finite(in->s_dot_K_des, 3) || !panda_rigid_plane_finite(in->s_ddot_K_des, 3) || !panda_rigid_plane_finite(in->K_P, 9) || !panda_rigid_plane_finite(in->K_V, 9) || !panda_rigid_plane_finite(in->lambda_R_des, 3) || !panda_rigid_plane_finite(in->K_FR, 9) || !panda_rigid_plane_finite(in->tau_0, 7)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT);
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3) || panda_rigid_plane_tiny(in->lambda_m, 3) || panda_rigid_plane_tiny(in->s_K_des, 3) || panda_rigid_plane_tiny(in->s_dot_K_des, 3) || panda_rigid_plane_tiny(in->s_ddot_K_des, 3) || panda_rigid_plane_tiny(in->K_P, 9) || panda_rigid_plane_tiny(in->K_V, 9) || panda_rigid_plane_tiny(in->lambda_R_des, 3) || panda_rigid_plane_tiny(in->K_FR, 9) || panda_rigid_plane_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 69);  /* every input, one pass */
+  if (scan < 0) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12443,7 +12534,7 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
   work->res[6] = out->pivot_ratio;
   if (panda_rigid_plane_force_control(work->arg, work->res, work->iw, work->w, 0)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->tau, 7) || !panda_rigid_plane_finite(out->tau_unsaturated, 7) || !panda_rigid_plane_finite(out->tau_safe, 7) || !panda_rigid_plane_finite(out->a_K_ref, 3) || !panda_rigid_plane_finite(out->lambda_R_ref, 3) || !panda_rigid_plane_finite(out->e_K, 3) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);
+  if (!panda_rigid_plane_finite(out, 31)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

@@ -33347,6 +33347,9 @@ CASADI_SYMBOL_EXPORT int panda_rod_tick_000_special_safe_work_bytes(casadi_int *
 
 #include "panda_rod.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -33393,22 +33396,67 @@ CASADI_SYMBOL_EXPORT int panda_rod_tick_000_special_safe_work_bytes(casadi_int *
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_rod_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_rod_bits;
+#else
+typedef uint64_t panda_rod_bits;
+#endif
+typedef char panda_rod_bits_match[sizeof(panda_rod_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_rod_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_ROD_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_rod_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_ROD_TINY_INPUT;
-  return any;
+/* One entry of panda_rod_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_rod_scan1(const unsigned char* b, panda_rod_bits* hi, panda_rod_bits* lo) {
+  panda_rod_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_rod_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_rod_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_rod_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_ROD_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_ROD_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_rod_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_ROD_TINY_INPUT;
+  panda_rod_bits m_inf, m_tiny, hi = 0, lo = (panda_rod_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_rod_bits)(m_inf << 1);
+  m_tiny = (panda_rod_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_rod_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_rod_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_rod_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_rod_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_rod_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_rod_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_ROD_TINY_INPUT in magnitude set to 0. */
@@ -33432,32 +33480,39 @@ static int panda_rod_in_range(const casadi_real* x, int n, casadi_real lower, ca
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int panda_rod_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  for (; j < n * n; ++j) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int panda_rod_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!panda_rod_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -33540,11 +33595,17 @@ static void panda_rod_dynamics_zero(panda_rod_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_dynamics_in_dense[sizeof(panda_rod_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_dynamics_out_dense[sizeof(panda_rod_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_out* out, panda_rod_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.q, 7);
     panda_rod_flush(work->flushed.q_dot, 7);
@@ -33559,7 +33620,7 @@ int panda_rod_dynamics_eval(const panda_rod_dynamics_in* in, panda_rod_dynamics_
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_rod_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
-  if (!panda_rod_finite(out->M, 49) || !panda_rod_finite(out->h, 7) || !panda_rod_finite(out->g, 7) || !panda_rod_finite(out->oMf, 16) || !panda_rod_finite(out->J, 42) || !panda_rod_finite(out->J_dot_q_dot, 6)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 127)) { panda_rod_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_ROD_STATUS_OK;
 }
 
@@ -33600,12 +33661,18 @@ static void panda_rod_contact_zero(panda_rod_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_contact_in_dense[sizeof(panda_rod_contact_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_contact_out_dense[sizeof(panda_rod_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out* out, panda_rod_contact_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->v_e, 6)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.q, 7);
     panda_rod_flush(work->flushed.q_dot, 7);
@@ -33622,7 +33689,7 @@ int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out
   work->res[4] = out->pivot_ratio;
   if (panda_rod_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->N, 12) || !panda_rod_finite(out->T, 24) || !panda_rod_finite(out->T_dot_beta, 6) || !panda_rod_finite(out->theta, 6) || !panda_rod_finite(out->pivot_ratio, 1)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 49)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
@@ -33670,12 +33737,18 @@ static void panda_rod_contact_dynamics_zero(panda_rod_contact_dynamics_out* out)
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_contact_dynamics_in_dense[sizeof(panda_rod_contact_dynamics_in) == 104 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_contact_dynamics_out_dense[sizeof(panda_rod_contact_dynamics_out) == 104 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, panda_rod_contact_dynamics_out* out, panda_rod_contact_dynamics_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->f, 6) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->T_dot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->f, 6) || panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->T_dot_beta, 6) || panda_rod_tiny(in->Phi_e, 36) || panda_rod_tiny(in->b_e, 6)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 104);  /* every input, one pass */
+  if (scan < 0) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.q, 7);
     panda_rod_flush(work->flushed.q_dot, 7);
@@ -33709,7 +33782,7 @@ int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, pan
   if (panda_rod_contact_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->Lambda_0, 36) || !panda_rod_finite(out->mu_p, 6) || !panda_rod_finite(out->Lambda_rel, 36) || !panda_rod_finite(out->f_prime, 6) || !panda_rod_finite(out->beta_dot, 4) || !panda_rod_finite(out->alpha, 2) || !panda_rod_finite(out->theta_dot_prime, 6) || !panda_rod_finite(out->f_c, 6) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->orthogonality, 1)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 104)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
@@ -33785,12 +33858,18 @@ static int panda_rod_decoupled_control_refuse(const panda_rod_decoupled_control_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_decoupled_control_in_dense[sizeof(panda_rod_decoupled_control_in) == 189 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_decoupled_control_out_dense[sizeof(panda_rod_decoupled_control_out) == 77 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, panda_rod_decoupled_control_out* out, panda_rod_decoupled_control_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_decoupled_control_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->T_dot_beta, 6) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36) || !panda_rod_finite(in->theta_dot_prime_u, 6) || !panda_rod_finite(in->f_c_u, 6) || !panda_rod_finite(in->tau_0, 7)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
-  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->T_dot_beta, 6) || panda_rod_tiny(in->Phi_e, 36) || panda_rod_tiny(in->b_e, 6) || panda_rod_tiny(in->A, 36) || panda_rod_tiny(in->B, 36) || panda_rod_tiny(in->theta_dot_prime_u, 6) || panda_rod_tiny(in->f_c_u, 6) || panda_rod_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 189);  /* every input, one pass */
+  if (scan < 0) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.q, 7);
     panda_rod_flush(work->flushed.q_dot, 7);
@@ -33833,7 +33912,7 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
   if (panda_rod_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->tau, 7) || !panda_rod_finite(out->tau_unsaturated, 7) || !panda_rod_finite(out->tau_safe, 7) || !panda_rod_finite(out->f, 6) || !panda_rod_finite(out->theta_dot_prime_cmd, 6) || !panda_rod_finite(out->f_c_cmd, 6) || !panda_rod_finite(out->Lambda_0, 36) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->orthogonality, 1)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);
+  if (!panda_rod_finite(out, 77)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -33891,12 +33970,18 @@ static void panda_rod_force_loop_zero(panda_rod_force_loop_out* out) {
   for (k = 0; k < 1; ++k) out->stability[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_force_loop_in_dense[sizeof(panda_rod_force_loop_in) == 69 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_force_loop_out_dense[sizeof(panda_rod_force_loop_out) == 14 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force_loop_out* out, panda_rod_force_loop_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->f_meas, 6) || !panda_rod_finite(in->theta, 6) || !panda_rod_finite(in->N, 12) || !panda_rod_finite(in->Lambda_0o, 36) || !panda_rod_finite(in->alpha_d, 2) || !panda_rod_finite(in->z, 2) || !panda_rod_finite(in->k_p, 2) || !panda_rod_finite(in->k_i, 2) || !panda_rod_finite(in->dt, 1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->f_meas, 6) || panda_rod_tiny(in->theta, 6) || panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->Lambda_0o, 36) || panda_rod_tiny(in->alpha_d, 2) || panda_rod_tiny(in->z, 2) || panda_rod_tiny(in->k_p, 2) || panda_rod_tiny(in->k_i, 2) || panda_rod_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 69);  /* every input, one pass */
+  if (scan < 0) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.f_meas, 6);
     panda_rod_flush(work->flushed.theta, 6);
@@ -33932,7 +34017,7 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
   if (panda_rod_force_loop(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (!(out->stability[0] > 0)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->alpha_meas, 2) || !panda_rod_finite(out->f_c_u, 6) || !panda_rod_finite(out->z_next, 2) || !panda_rod_finite(out->power, 1) || !panda_rod_finite(out->power_projected, 1) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->stability, 1)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 14)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
@@ -33976,12 +34061,18 @@ static void panda_rod_projections_zero(panda_rod_projections_out* out) {
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_projections_in_dense[sizeof(panda_rod_projections_in) == 108 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_projections_out_dense[sizeof(panda_rod_projections_out) == 146 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_projections_out* out, panda_rod_projections_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->A, 36) || panda_rod_tiny(in->B, 36)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 108);  /* every input, one pass */
+  if (scan < 0) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.N, 12);
     panda_rod_flush(work->flushed.T, 24);
@@ -34004,7 +34095,7 @@ int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_pro
   if (panda_rod_projections(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->Omega_f, 36) || !panda_rod_finite(out->Omega_f_bar, 36) || !panda_rod_finite(out->Omega_m, 36) || !panda_rod_finite(out->Omega_m_bar, 36) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->orthogonality, 1)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 146)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
@@ -34046,12 +34137,18 @@ static void panda_rod_projections_general_zero(panda_rod_projections_general_out
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_projections_general_in_dense[sizeof(panda_rod_projections_general_in) == 72 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_projections_general_out_dense[sizeof(panda_rod_projections_general_out) == 74 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_projections_general_eval(const panda_rod_projections_general_in* in, panda_rod_projections_general_out* out, panda_rod_projections_general_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->N, 12) || !panda_rod_finite(in->T, 24) || !panda_rod_finite(in->N_prime, 24) || !panda_rod_finite(in->T_prime, 12)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->N, 12) || panda_rod_tiny(in->T, 24) || panda_rod_tiny(in->N_prime, 24) || panda_rod_tiny(in->T_prime, 12)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 72);  /* every input, one pass */
+  if (scan < 0) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.N, 12);
     panda_rod_flush(work->flushed.T, 24);
@@ -34070,7 +34167,7 @@ int panda_rod_projections_general_eval(const panda_rod_projections_general_in* i
   if (panda_rod_projections_general(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->Omega_f_bar_general, 36) || !panda_rod_finite(out->Omega_m_bar_general, 36) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->orthogonality, 1)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 74)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
@@ -34110,12 +34207,18 @@ static void panda_rod_complement_zero(panda_rod_complement_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_complement_in_dense[sizeof(panda_rod_complement_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_complement_out_dense[sizeof(panda_rod_complement_out) == 25 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_complement_out* out, panda_rod_complement_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->N, 12)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
-  if (panda_rod_tiny(in->N, 12)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.N, 12);
     in = &work->flushed;
@@ -34125,7 +34228,7 @@ int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_compl
   work->res[1] = out->pivot_ratio;
   if (panda_rod_complement(work->arg, work->res, work->iw, work->w, 0)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->T, 24) || !panda_rod_finite(out->pivot_ratio, 1)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rod_finite(out, 25)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
@@ -34208,12 +34311,18 @@ static int panda_rod_tick_000_refuse(const panda_rod_tick_000_in* in, panda_rod_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_tick_000_in_dense[sizeof(panda_rod_tick_000_in) == 198 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_tick_000_out_dense[sizeof(panda_rod_tick_000_out) == 72 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_tick_000_eval(const panda_rod_tick_000_in* in, panda_rod_tick_000_out* out, panda_rod_tick_000_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_tick_000_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->v_e, 6) || !panda_rod_finite(in->f_meas, 6) || !panda_rod_finite(in->Lambda_0o, 36) || !panda_rod_finite(in->alpha_d, 2) || !panda_rod_finite(in->z, 2) || !panda_rod_finite(in->k_p, 2) || !panda_rod_finite(in->k_i, 2) || !panda_rod_finite(in->dt, 1) || !panda_rod_finite(in->Phi_e, 36) || !panda_rod_finite(in->b_e, 6) || !panda_rod_finite(in->A, 36) || !panda_rod_finite(in->B, 36) || !panda_rod_finite(in->theta_dot_prime_u, 6) || !panda_rod_finite(in->tau_0, 7)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
-  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->v_e, 6) || panda_rod_tiny(in->f_meas, 6) || panda_rod_tiny(in->Lambda_0o, 36) || panda_rod_tiny(in->alpha_d, 2) || panda_rod_tiny(in->z, 2) || panda_rod_tiny(in->k_p, 2) || panda_rod_tiny(in->k_i, 2) || panda_rod_tiny(in->dt, 1) || panda_rod_tiny(in->Phi_e, 36) || panda_rod_tiny(in->b_e, 6) || panda_rod_tiny(in->A, 36) || panda_rod_tiny(in->B, 36) || panda_rod_tiny(in->theta_dot_prime_u, 6) || panda_rod_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 198);  /* every input, one pass */
+  if (scan < 0) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.q, 7);
     panda_rod_flush(work->flushed.q_dot, 7);
@@ -34276,7 +34385,7 @@ int panda_rod_tick_000_eval(const panda_rod_tick_000_in* in, panda_rod_tick_000_
   if (!(out->orthogonality[0] > 0)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (!(out->stability[0] > 0)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->tau, 7) || !panda_rod_finite(out->tau_unsaturated, 7) || !panda_rod_finite(out->tau_safe, 7) || !panda_rod_finite(out->f, 6) || !panda_rod_finite(out->theta_dot_prime_cmd, 6) || !panda_rod_finite(out->f_c_cmd, 6) || !panda_rod_finite(out->z_next, 2) || !panda_rod_finite(out->power, 1) || !panda_rod_finite(out->power_projected, 1) || !panda_rod_finite(out->N, 12) || !panda_rod_finite(out->theta, 6) || !panda_rod_finite(out->T_dot_beta, 6) || !panda_rod_finite(out->alpha_meas, 2) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->orthogonality, 1) || !panda_rod_finite(out->stability, 1)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);
+  if (!panda_rod_finite(out, 72)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -34372,12 +34481,18 @@ static int panda_rod_tick_000_special_refuse(const panda_rod_tick_000_special_in
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rod_tick_000_special_in_dense[sizeof(panda_rod_tick_000_special_in) == 42 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rod_tick_000_special_out_dense[sizeof(panda_rod_tick_000_special_out) == 72 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rod_tick_000_special_eval(const panda_rod_tick_000_special_in* in, panda_rod_tick_000_special_out* out, panda_rod_tick_000_special_workspace* work) {
+  int scan;
   int status = PANDA_ROD_STATUS_OK;
   if (!out) return PANDA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rod_tick_000_special_zero(out); return PANDA_ROD_STATUS_NULL_POINTER; }
-  if (!panda_rod_finite(in->q, 7) || !panda_rod_finite(in->q_dot, 7) || !panda_rod_finite(in->f_meas, 6) || !panda_rod_finite(in->alpha_d, 2) || !panda_rod_finite(in->z, 2) || !panda_rod_finite(in->k_p, 2) || !panda_rod_finite(in->k_i, 2) || !panda_rod_finite(in->dt, 1) || !panda_rod_finite(in->theta_dot_prime_u, 6) || !panda_rod_finite(in->tau_0, 7)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
-  if (panda_rod_tiny(in->q, 7) || panda_rod_tiny(in->q_dot, 7) || panda_rod_tiny(in->f_meas, 6) || panda_rod_tiny(in->alpha_d, 2) || panda_rod_tiny(in->z, 2) || panda_rod_tiny(in->k_p, 2) || panda_rod_tiny(in->k_i, 2) || panda_rod_tiny(in->dt, 1) || panda_rod_tiny(in->theta_dot_prime_u, 6) || panda_rod_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_rod_scan(in, 42);  /* every input, one pass */
+  if (scan < 0) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rod_flush(work->flushed.q, 7);
     panda_rod_flush(work->flushed.q_dot, 7);
@@ -34424,7 +34539,7 @@ int panda_rod_tick_000_special_eval(const panda_rod_tick_000_special_in* in, pan
   if (!(out->orthogonality[0] > 0)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (!(out->stability[0] > 0)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_rod_finite(out->tau, 7) || !panda_rod_finite(out->tau_unsaturated, 7) || !panda_rod_finite(out->tau_safe, 7) || !panda_rod_finite(out->f, 6) || !panda_rod_finite(out->theta_dot_prime_cmd, 6) || !panda_rod_finite(out->f_c_cmd, 6) || !panda_rod_finite(out->z_next, 2) || !panda_rod_finite(out->power, 1) || !panda_rod_finite(out->power_projected, 1) || !panda_rod_finite(out->N, 12) || !panda_rod_finite(out->theta, 6) || !panda_rod_finite(out->T_dot_beta, 6) || !panda_rod_finite(out->alpha_meas, 2) || !panda_rod_finite(out->pivot_ratio, 1) || !panda_rod_finite(out->orthogonality, 1) || !panda_rod_finite(out->stability, 1)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);
+  if (!panda_rod_finite(out, 72)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

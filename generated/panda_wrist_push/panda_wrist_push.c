@@ -4710,6 +4710,9 @@ CASADI_SYMBOL_EXPORT int panda_wrist_push_wrist_control_work_bytes(casadi_int *s
 
 #include "panda_wrist_push.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -4756,22 +4759,67 @@ CASADI_SYMBOL_EXPORT int panda_wrist_push_wrist_control_work_bytes(casadi_int *s
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_wrist_push_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_wrist_push_bits;
+#else
+typedef uint64_t panda_wrist_push_bits;
+#endif
+typedef char panda_wrist_push_bits_match[sizeof(panda_wrist_push_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_wrist_push_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_WRIST_PUSH_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_wrist_push_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_WRIST_PUSH_TINY_INPUT;
-  return any;
+/* One entry of panda_wrist_push_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_wrist_push_scan1(const unsigned char* b, panda_wrist_push_bits* hi, panda_wrist_push_bits* lo) {
+  panda_wrist_push_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_wrist_push_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_wrist_push_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_wrist_push_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_WRIST_PUSH_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_WRIST_PUSH_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_wrist_push_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_WRIST_PUSH_TINY_INPUT;
+  panda_wrist_push_bits m_inf, m_tiny, hi = 0, lo = (panda_wrist_push_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_wrist_push_bits)(m_inf << 1);
+  m_tiny = (panda_wrist_push_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_wrist_push_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_wrist_push_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_wrist_push_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_wrist_push_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_wrist_push_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_wrist_push_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_WRIST_PUSH_TINY_INPUT in magnitude set to 0. */
@@ -4832,11 +4880,17 @@ static void panda_wrist_push_dynamics_zero(panda_wrist_push_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_wrist_push_dynamics_in_dense[sizeof(panda_wrist_push_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_wrist_push_dynamics_out_dense[sizeof(panda_wrist_push_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_wrist_push_dynamics_eval(const panda_wrist_push_dynamics_in* in, panda_wrist_push_dynamics_out* out, panda_wrist_push_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_WRIST_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_wrist_push_dynamics_zero(out); return PANDA_WRIST_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_wrist_push_finite(in->q, 7) || !panda_wrist_push_finite(in->q_dot, 7)) { panda_wrist_push_dynamics_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_wrist_push_tiny(in->q, 7) || panda_wrist_push_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_wrist_push_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_wrist_push_dynamics_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_wrist_push_flush(work->flushed.q, 7);
     panda_wrist_push_flush(work->flushed.q_dot, 7);
@@ -4851,7 +4905,7 @@ int panda_wrist_push_dynamics_eval(const panda_wrist_push_dynamics_in* in, panda
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_wrist_push_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_wrist_push_dynamics_zero(out); return PANDA_WRIST_PUSH_STATUS_EVAL_FAILED; }
-  if (!panda_wrist_push_finite(out->M, 49) || !panda_wrist_push_finite(out->h, 7) || !panda_wrist_push_finite(out->g, 7) || !panda_wrist_push_finite(out->oMf, 16) || !panda_wrist_push_finite(out->J, 42) || !panda_wrist_push_finite(out->J_dot_q_dot, 6)) { panda_wrist_push_dynamics_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_wrist_push_finite(out, 127)) { panda_wrist_push_dynamics_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_WRIST_PUSH_STATUS_OK;
 }
 
@@ -4896,12 +4950,18 @@ static void panda_wrist_push_wrist_control_zero(panda_wrist_push_wrist_control_o
   for (k = 0; k < 1; ++k) out->rotation[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_wrist_push_wrist_control_in_dense[sizeof(panda_wrist_push_wrist_control_in) == 57 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_wrist_push_wrist_control_out_dense[sizeof(panda_wrist_push_wrist_control_out) == 88 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_wrist_push_wrist_control_eval(const panda_wrist_push_wrist_control_in* in, panda_wrist_push_wrist_control_out* out, panda_wrist_push_wrist_control_workspace* work) {
+  int scan;
   int status = PANDA_WRIST_PUSH_STATUS_OK;
   if (!out) return PANDA_WRIST_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_wrist_push_finite(in->R_e, 9) || !panda_wrist_push_finite(in->v_r, 6) || !panda_wrist_push_finite(in->S1, 30) || !panda_wrist_push_finite(in->T2, 6) || !panda_wrist_push_finite(in->u_m, 5) || !panda_wrist_push_finite(in->u_f, 1)) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_wrist_push_tiny(in->R_e, 9) || panda_wrist_push_tiny(in->v_r, 6) || panda_wrist_push_tiny(in->S1, 30) || panda_wrist_push_tiny(in->T2, 6) || panda_wrist_push_tiny(in->u_m, 5) || panda_wrist_push_tiny(in->u_f, 1)) {  /* read as 0 */
+  scan = panda_wrist_push_scan(in, 57);  /* every input, one pass */
+  if (scan < 0) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_wrist_push_flush(work->flushed.R_e, 9);
     panda_wrist_push_flush(work->flushed.v_r, 6);
@@ -4930,7 +4990,7 @@ int panda_wrist_push_wrist_control_eval(const panda_wrist_push_wrist_control_in*
   if (!(out->orthogonality[0] > 0)) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (!(out->rotation[0] > 0)) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_wrist_push_finite(out->f_r, 6) || !panda_wrist_push_finite(out->Phi_r, 36) || !panda_wrist_push_finite(out->b_r, 6) || !panda_wrist_push_finite(out->T1, 30) || !panda_wrist_push_finite(out->S2, 6) || !panda_wrist_push_finite(out->Phi_22_r, 1) || !panda_wrist_push_finite(out->pivot_ratio, 1) || !panda_wrist_push_finite(out->orthogonality, 1) || !panda_wrist_push_finite(out->rotation, 1)) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_wrist_push_finite(out, 88)) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR;
   return status;

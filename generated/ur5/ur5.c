@@ -6240,6 +6240,9 @@ CASADI_SYMBOL_EXPORT int ur5_regressor_work_bytes(casadi_int *sz_arg, casadi_int
 
 #include "ur5.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -6286,22 +6289,67 @@ CASADI_SYMBOL_EXPORT int ur5_regressor_work_bytes(casadi_int *sz_arg, casadi_int
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_bits;
+#else
+typedef uint64_t ur5_bits;
+#endif
+typedef char ur5_bits_match[sizeof(ur5_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_TINY_INPUT;
-  return any;
+/* One entry of ur5_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_scan1(const unsigned char* b, ur5_bits* hi, ur5_bits* lo) {
+  ur5_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_TINY_INPUT;
+  ur5_bits m_inf, m_tiny, hi = 0, lo = (ur5_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_bits)(m_inf << 1);
+  m_tiny = (ur5_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_TINY_INPUT in magnitude set to 0. */
@@ -6361,11 +6409,17 @@ static void ur5_dynamics_zero(ur5_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_dynamics_in_dense[sizeof(ur5_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_dynamics_out_dense[sizeof(ur5_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_flush(work->flushed.q, 6);
     ur5_flush(work->flushed.q_dot, 6);
@@ -6380,7 +6434,7 @@ int ur5_dynamics_eval(const ur5_dynamics_in* in, ur5_dynamics_out* out, ur5_dyna
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_dynamics_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->M, 36) || !ur5_finite(out->h, 6) || !ur5_finite(out->g, 6) || !ur5_finite(out->oMf, 16) || !ur5_finite(out->J, 36) || !ur5_finite(out->J_dot_q_dot, 6)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out, 106)) { ur5_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_STATUS_OK;
 }
 
@@ -6417,11 +6471,17 @@ static void ur5_inverse_dynamics_zero(ur5_inverse_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->tau[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_inverse_dynamics_in_dense[sizeof(ur5_inverse_dynamics_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_inverse_dynamics_out_dense[sizeof(ur5_inverse_dynamics_out) == 6 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_inverse_dynamics_eval(const ur5_inverse_dynamics_in* in, ur5_inverse_dynamics_out* out, ur5_inverse_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6) || !ur5_finite(in->q_ddot, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6) || ur5_tiny(in->q_ddot, 6)) {  /* read as 0 */
+  scan = ur5_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_flush(work->flushed.q, 6);
     ur5_flush(work->flushed.q_dot, 6);
@@ -6433,7 +6493,7 @@ int ur5_inverse_dynamics_eval(const ur5_inverse_dynamics_in* in, ur5_inverse_dyn
   work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (ur5_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->tau, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out, 6)) { ur5_inverse_dynamics_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_STATUS_OK;
 }
 
@@ -6471,11 +6531,17 @@ static void ur5_coriolis_zero(ur5_coriolis_out* out) {
   for (k = 0; k < 36; ++k) out->M_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_coriolis_in_dense[sizeof(ur5_coriolis_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_coriolis_out_dense[sizeof(ur5_coriolis_out) == 72 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_coriolis_eval(const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_coriolis_workspace* work) {
+  int scan;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_coriolis_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_flush(work->flushed.q, 6);
     ur5_flush(work->flushed.q_dot, 6);
@@ -6486,7 +6552,7 @@ int ur5_coriolis_eval(const ur5_coriolis_in* in, ur5_coriolis_out* out, ur5_cori
   work->res[0] = out->C;
   work->res[1] = out->M_dot;
   if (ur5_coriolis(work->arg, work->res, work->iw, work->w, 0)) { ur5_coriolis_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->C, 36) || !ur5_finite(out->M_dot, 36)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out, 72)) { ur5_coriolis_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_STATUS_OK;
 }
 
@@ -6525,11 +6591,17 @@ static void ur5_euler_pose_zero(ur5_euler_pose_out* out) {
   for (k = 0; k < 36; ++k) out->J_A[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_euler_pose_in_dense[sizeof(ur5_euler_pose_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_euler_pose_out_dense[sizeof(ur5_euler_pose_out) == 78 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_euler_pose_eval(const ur5_euler_pose_in* in, ur5_euler_pose_out* out, ur5_euler_pose_workspace* work) {
+  int scan;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_euler_pose_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6)) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  if (ur5_tiny(in->q, 6)) {  /* read as 0 */
+  scan = ur5_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_flush(work->flushed.q, 6);
     in = &work->flushed;
@@ -6539,7 +6611,7 @@ int ur5_euler_pose_eval(const ur5_euler_pose_in* in, ur5_euler_pose_out* out, ur
   work->res[1] = out->P;
   work->res[2] = out->J_A;
   if (ur5_euler_pose(work->arg, work->res, work->iw, work->w, 0)) { ur5_euler_pose_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->X, 6) || !ur5_finite(out->P, 36) || !ur5_finite(out->J_A, 36)) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out, 78)) { ur5_euler_pose_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_STATUS_OK;
 }
 
@@ -6576,11 +6648,17 @@ static void ur5_regressor_zero(ur5_regressor_out* out) {
   for (k = 0; k < 360; ++k) out->Y[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_regressor_in_dense[sizeof(ur5_regressor_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_regressor_out_dense[sizeof(ur5_regressor_out) == 360 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_regressor_eval(const ur5_regressor_in* in, ur5_regressor_out* out, ur5_regressor_workspace* work) {
+  int scan;
   if (!out) return UR5_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_regressor_zero(out); return UR5_STATUS_NULL_POINTER; }
-  if (!ur5_finite(in->q, 6) || !ur5_finite(in->q_dot, 6) || !ur5_finite(in->q_ddot, 6)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
-  if (ur5_tiny(in->q, 6) || ur5_tiny(in->q_dot, 6) || ur5_tiny(in->q_ddot, 6)) {  /* read as 0 */
+  scan = ur5_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_flush(work->flushed.q, 6);
     ur5_flush(work->flushed.q_dot, 6);
@@ -6592,7 +6670,7 @@ int ur5_regressor_eval(const ur5_regressor_in* in, ur5_regressor_out* out, ur5_r
   work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (ur5_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_regressor_zero(out); return UR5_STATUS_EVAL_FAILED; }
-  if (!ur5_finite(out->Y, 360)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_finite(out, 360)) { ur5_regressor_zero(out); return UR5_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_STATUS_OK;
 }
 

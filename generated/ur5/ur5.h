@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_dynamics_eval                        <= 1040 bytes
+ *   ur5_dynamics_eval                        <= 1008 bytes
  *   ur5_inverse_dynamics_eval                <= 720 bytes
  *   ur5_coriolis_eval                        <= 1088 bytes
- *   ur5_euler_pose_eval                      <= 432 bytes
+ *   ur5_euler_pose_eval                      <= 448 bytes
  *   ur5_regressor_eval                       <= 544 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -163,7 +163,7 @@ int ur5_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1040 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -333,7 +333,7 @@ int ur5_coriolis_eval_batch(long n, const ur5_coriolis_in* in, ur5_coriolis_out*
 size_t ur5_coriolis_sizeof(int which);
 
 /* ==== ur5_euler_pose(q) -> (X, P, J_A) ====
- * Derived in hybridgen.derive.robot. Stack: <= 432 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 448 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -6544,6 +6544,9 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_decoupled_control_safe_work_bytes(casad
 
 #include "ur5_cone_groove.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -6590,22 +6593,67 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_decoupled_control_safe_work_bytes(casad
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_cone_groove_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_cone_groove_bits;
+#else
+typedef uint64_t ur5_cone_groove_bits;
+#endif
+typedef char ur5_cone_groove_bits_match[sizeof(ur5_cone_groove_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_cone_groove_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_CONE_GROOVE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_cone_groove_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_CONE_GROOVE_TINY_INPUT;
-  return any;
+/* One entry of ur5_cone_groove_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_cone_groove_scan1(const unsigned char* b, ur5_cone_groove_bits* hi, ur5_cone_groove_bits* lo) {
+  ur5_cone_groove_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_cone_groove_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_cone_groove_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_cone_groove_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_CONE_GROOVE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_CONE_GROOVE_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_cone_groove_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_CONE_GROOVE_TINY_INPUT;
+  ur5_cone_groove_bits m_inf, m_tiny, hi = 0, lo = (ur5_cone_groove_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_cone_groove_bits)(m_inf << 1);
+  m_tiny = (ur5_cone_groove_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_cone_groove_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_cone_groove_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_cone_groove_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_cone_groove_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_cone_groove_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_cone_groove_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_CONE_GROOVE_TINY_INPUT in magnitude set to 0. */
@@ -6615,32 +6663,39 @@ static void ur5_cone_groove_flush(casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_cone_groove_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  for (; j < n * n; ++j) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_cone_groove_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_cone_groove_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -6722,11 +6777,17 @@ static void ur5_cone_groove_dynamics_zero(ur5_cone_groove_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_cone_groove_dynamics_in_dense[sizeof(ur5_cone_groove_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_cone_groove_dynamics_out_dense[sizeof(ur5_cone_groove_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_cone_groove_dynamics_eval(const ur5_cone_groove_dynamics_in* in, ur5_cone_groove_dynamics_out* out, ur5_cone_groove_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NULL_POINTER; }
-  if (!ur5_cone_groove_finite(in->q, 6) || !ur5_cone_groove_finite(in->q_dot, 6)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
-  if (ur5_cone_groove_tiny(in->q, 6) || ur5_cone_groove_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_cone_groove_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_cone_groove_flush(work->flushed.q, 6);
     ur5_cone_groove_flush(work->flushed.q_dot, 6);
@@ -6741,7 +6802,7 @@ int ur5_cone_groove_dynamics_eval(const ur5_cone_groove_dynamics_in* in, ur5_con
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_cone_groove_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_EVAL_FAILED; }
-  if (!ur5_cone_groove_finite(out->M, 36) || !ur5_cone_groove_finite(out->h, 6) || !ur5_cone_groove_finite(out->g, 6) || !ur5_cone_groove_finite(out->oMf, 16) || !ur5_cone_groove_finite(out->J, 36) || !ur5_cone_groove_finite(out->J_dot_q_dot, 6)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_cone_groove_finite(out, 106)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_CONE_GROOVE_STATUS_OK;
 }
 
@@ -6782,12 +6843,18 @@ static void ur5_cone_groove_contact_zero(ur5_cone_groove_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_cone_groove_contact_in_dense[sizeof(ur5_cone_groove_contact_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_cone_groove_contact_out_dense[sizeof(ur5_cone_groove_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_cone_groove_contact_eval(const ur5_cone_groove_contact_in* in, ur5_cone_groove_contact_out* out, ur5_cone_groove_contact_workspace* work) {
+  int scan;
   int status = UR5_CONE_GROOVE_STATUS_OK;
   if (!out) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NULL_POINTER; }
-  if (!ur5_cone_groove_finite(in->q, 6) || !ur5_cone_groove_finite(in->q_dot, 6) || !ur5_cone_groove_finite(in->v_e, 6)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
-  if (ur5_cone_groove_tiny(in->q, 6) || ur5_cone_groove_tiny(in->q_dot, 6) || ur5_cone_groove_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = ur5_cone_groove_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_cone_groove_flush(work->flushed.q, 6);
     ur5_cone_groove_flush(work->flushed.q_dot, 6);
@@ -6804,7 +6871,7 @@ int ur5_cone_groove_contact_eval(const ur5_cone_groove_contact_in* in, ur5_cone_
   work->res[4] = out->pivot_ratio;
   if (ur5_cone_groove_contact(work->arg, work->res, work->iw, work->w, 0)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_cone_groove_finite(out->N, 24) || !ur5_cone_groove_finite(out->T, 12) || !ur5_cone_groove_finite(out->T_dot_beta, 6) || !ur5_cone_groove_finite(out->theta, 6) || !ur5_cone_groove_finite(out->pivot_ratio, 1)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_cone_groove_finite(out, 49)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR) status = UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR;
   return status;
@@ -6880,12 +6947,18 @@ static int ur5_cone_groove_decoupled_control_refuse(const ur5_cone_groove_decoup
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_cone_groove_decoupled_control_in_dense[sizeof(ur5_cone_groove_decoupled_control_in) == 186 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_cone_groove_decoupled_control_out_dense[sizeof(ur5_cone_groove_decoupled_control_out) == 74 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_control_in* in, ur5_cone_groove_decoupled_control_out* out, ur5_cone_groove_decoupled_control_workspace* work) {
+  int scan;
   int status = UR5_CONE_GROOVE_STATUS_OK;
   if (!out) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_NULL_POINTER; }
-  if (!ur5_cone_groove_finite(in->q, 6) || !ur5_cone_groove_finite(in->q_dot, 6) || !ur5_cone_groove_finite(in->N, 24) || !ur5_cone_groove_finite(in->T, 12) || !ur5_cone_groove_finite(in->T_dot_beta, 6) || !ur5_cone_groove_finite(in->Phi_e, 36) || !ur5_cone_groove_finite(in->b_e, 6) || !ur5_cone_groove_finite(in->A, 36) || !ur5_cone_groove_finite(in->B, 36) || !ur5_cone_groove_finite(in->theta_dot_prime_u, 6) || !ur5_cone_groove_finite(in->f_c_u, 6) || !ur5_cone_groove_finite(in->tau_0, 6)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT);
-  if (ur5_cone_groove_tiny(in->q, 6) || ur5_cone_groove_tiny(in->q_dot, 6) || ur5_cone_groove_tiny(in->N, 24) || ur5_cone_groove_tiny(in->T, 12) || ur5_cone_groove_tiny(in->T_dot_beta, 6) || ur5_cone_groove_tiny(in->Phi_e, 36) || ur5_cone_groove_tiny(in->b_e, 6) || ur5_cone_groove_tiny(in->A, 36) || ur5_cone_groove_tiny(in->B, 36) || ur5_cone_groove_tiny(in->theta_dot_prime_u, 6) || ur5_cone_groove_tiny(in->f_c_u, 6) || ur5_cone_groove_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_cone_groove_scan(in, 186);  /* every input, one pass */
+  if (scan < 0) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_cone_groove_flush(work->flushed.q, 6);
     ur5_cone_groove_flush(work->flushed.q_dot, 6);
@@ -6928,7 +7001,7 @@ int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_contr
   if (ur5_cone_groove_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_cone_groove_finite(out->tau, 6) || !ur5_cone_groove_finite(out->tau_unsaturated, 6) || !ur5_cone_groove_finite(out->tau_safe, 6) || !ur5_cone_groove_finite(out->f, 6) || !ur5_cone_groove_finite(out->theta_dot_prime_cmd, 6) || !ur5_cone_groove_finite(out->f_c_cmd, 6) || !ur5_cone_groove_finite(out->Lambda_0, 36) || !ur5_cone_groove_finite(out->pivot_ratio, 1) || !ur5_cone_groove_finite(out->orthogonality, 1)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_cone_groove_finite(out, 74)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR) status = UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

@@ -25039,6 +25039,9 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_output_feedback_init_work_bytes(c
 
 #include "ur5_parallel.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -25085,22 +25088,67 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_output_feedback_init_work_bytes(c
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_parallel_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_parallel_bits;
+#else
+typedef uint64_t ur5_parallel_bits;
+#endif
+typedef char ur5_parallel_bits_match[sizeof(ur5_parallel_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_parallel_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_PARALLEL_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_parallel_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_PARALLEL_TINY_INPUT;
-  return any;
+/* One entry of ur5_parallel_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_parallel_scan1(const unsigned char* b, ur5_parallel_bits* hi, ur5_parallel_bits* lo) {
+  ur5_parallel_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_parallel_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_parallel_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_parallel_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_PARALLEL_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_PARALLEL_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_parallel_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_PARALLEL_TINY_INPUT;
+  ur5_parallel_bits m_inf, m_tiny, hi = 0, lo = (ur5_parallel_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_parallel_bits)(m_inf << 1);
+  m_tiny = (ur5_parallel_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_parallel_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_parallel_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_parallel_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_parallel_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_parallel_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_parallel_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_PARALLEL_TINY_INPUT in magnitude set to 0. */
@@ -25124,32 +25172,39 @@ static int ur5_parallel_in_range(const casadi_real* x, int n, casadi_real lower,
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_parallel_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  for (; j < n * n; ++j) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_parallel_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_parallel_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -25219,11 +25274,17 @@ static void ur5_parallel_dynamics_zero(ur5_parallel_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_dynamics_in_dense[sizeof(ur5_parallel_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_dynamics_out_dense[sizeof(ur5_parallel_dynamics_out) == 55 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_dynamics_eval(const ur5_parallel_dynamics_in* in, ur5_parallel_dynamics_out* out, ur5_parallel_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25238,7 +25299,7 @@ int ur5_parallel_dynamics_eval(const ur5_parallel_dynamics_in* in, ur5_parallel_
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_parallel_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!ur5_parallel_finite(out->M, 9) || !ur5_parallel_finite(out->h, 3) || !ur5_parallel_finite(out->g, 3) || !ur5_parallel_finite(out->oMf, 16) || !ur5_parallel_finite(out->J, 18) || !ur5_parallel_finite(out->J_dot_q_dot, 6)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 55)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_PARALLEL_STATUS_OK;
 }
 
@@ -25283,12 +25344,18 @@ static void ur5_parallel_task_space_dynamics_zero(ur5_parallel_task_space_dynami
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_task_space_dynamics_in_dense[sizeof(ur5_parallel_task_space_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_task_space_dynamics_out_dense[sizeof(ur5_parallel_task_space_dynamics_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_task_space_dynamics_eval(const ur5_parallel_task_space_dynamics_in* in, ur5_parallel_task_space_dynamics_out* out, ur5_parallel_task_space_dynamics_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25307,7 +25374,7 @@ int ur5_parallel_task_space_dynamics_eval(const ur5_parallel_task_space_dynamics
   work->res[8] = out->pivot_ratio;
   if (ur5_parallel_task_space_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->x_dot, 3) || !ur5_parallel_finite(out->J_A, 9) || !ur5_parallel_finite(out->Jdot_qdot, 3) || !ur5_parallel_finite(out->B, 9) || !ur5_parallel_finite(out->C, 9) || !ur5_parallel_finite(out->Bdot, 9) || !ur5_parallel_finite(out->g, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 49)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -25347,12 +25414,18 @@ static void ur5_parallel_task_space_regressor_zero(ur5_parallel_task_space_regre
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_task_space_regressor_in_dense[sizeof(ur5_parallel_task_space_regressor_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_task_space_regressor_out_dense[sizeof(ur5_parallel_task_space_regressor_out) == 91 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_task_space_regressor_eval(const ur5_parallel_task_space_regressor_in* in, ur5_parallel_task_space_regressor_out* out, ur5_parallel_task_space_regressor_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->r, 3) || !ur5_parallel_finite(in->r_dot, 3)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->r, 3) || ur5_parallel_tiny(in->r_dot, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25368,7 +25441,7 @@ int ur5_parallel_task_space_regressor_eval(const ur5_parallel_task_space_regress
   work->res[1] = out->pivot_ratio;
   if (ur5_parallel_task_space_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->Y, 90) || !ur5_parallel_finite(out->pivot_ratio, 1)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 91)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -25409,12 +25482,18 @@ static void ur5_parallel_gravity_regressor_zero(ur5_parallel_gravity_regressor_o
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_gravity_regressor_in_dense[sizeof(ur5_parallel_gravity_regressor_in) == 3 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_gravity_regressor_out_dense[sizeof(ur5_parallel_gravity_regressor_out) == 73 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_gravity_regressor_eval(const ur5_parallel_gravity_regressor_in* in, ur5_parallel_gravity_regressor_out* out, ur5_parallel_gravity_regressor_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 3);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     in = &work->flushed;
@@ -25425,7 +25504,7 @@ int ur5_parallel_gravity_regressor_eval(const ur5_parallel_gravity_regressor_in*
   work->res[2] = out->pivot_ratio;
   if (ur5_parallel_gravity_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->G, 36) || !ur5_parallel_finite(out->G_q, 36) || !ur5_parallel_finite(out->pivot_ratio, 1)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 73)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -25502,12 +25581,18 @@ static int ur5_parallel_parallel_inverse_dynamics_refuse(const ur5_parallel_para
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_inverse_dynamics_in_dense[sizeof(ur5_parallel_parallel_inverse_dynamics_in) == 30 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_inverse_dynamics_out_dense[sizeof(ur5_parallel_parallel_inverse_dynamics_out) == 26 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_inverse_dynamics_eval(const ur5_parallel_parallel_inverse_dynamics_in* in, ur5_parallel_parallel_inverse_dynamics_out* out, ur5_parallel_parallel_inverse_dynamics_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_inverse_dynamics_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->x_d_dot, 3) || !ur5_parallel_finite(in->x_d_ddot, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 3) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->m_d, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->x_d_dot, 3) || ur5_parallel_tiny(in->x_d_ddot, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 3) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->m_d, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 30);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25558,7 +25643,7 @@ int ur5_parallel_parallel_inverse_dynamics_eval(const ur5_parallel_parallel_inve
   if (ur5_parallel_parallel_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (!(out->gain_margin[0] > 0)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->a, 3) || !ur5_parallel_finite(out->delta_x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->z_next, 3) || !ur5_parallel_finite(out->gain_margin, 1) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 26)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -25649,12 +25734,18 @@ static int ur5_parallel_parallel_passivity_refuse(const ur5_parallel_parallel_pa
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_passivity_in_dense[sizeof(ur5_parallel_parallel_passivity_in) == 28 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_passivity_out_dense[sizeof(ur5_parallel_parallel_passivity_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_in* in, ur5_parallel_parallel_passivity_out* out, ur5_parallel_parallel_passivity_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_passivity_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->x_d_dot, 3) || !ur5_parallel_finite(in->x_d_ddot, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 3) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->lambda_1, 1) || !ur5_parallel_finite(in->lambda_2, 1)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->x_d_dot, 3) || ur5_parallel_tiny(in->x_d_ddot, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 3) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->lambda_1, 1) || ur5_parallel_tiny(in->lambda_2, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 28);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25699,7 +25790,7 @@ int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_i
   work->res[10] = out->pivot_ratio;
   if (ur5_parallel_parallel_passivity(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->r, 3) || !ur5_parallel_finite(out->r_dot, 3) || !ur5_parallel_finite(out->e, 3) || !ur5_parallel_finite(out->delta_x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->z_next, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 31)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -25791,12 +25882,18 @@ static int ur5_parallel_parallel_passivity_adaptive_refuse(const ur5_parallel_pa
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_passivity_adaptive_in_dense[sizeof(ur5_parallel_parallel_passivity_adaptive_in) == 958 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_passivity_adaptive_out_dense[sizeof(ur5_parallel_parallel_passivity_adaptive_out) == 91 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_passivity_adaptive_in* in, ur5_parallel_parallel_passivity_adaptive_out* out, ur5_parallel_parallel_passivity_adaptive_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_passivity_adaptive_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->x_d_dot, 3) || !ur5_parallel_finite(in->x_d_ddot, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 33) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->lambda_1, 1) || !ur5_parallel_finite(in->lambda_2, 1) || !ur5_parallel_finite(in->Gamma, 900)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->x_d_dot, 3) || ur5_parallel_tiny(in->x_d_ddot, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 33) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->lambda_1, 1) || ur5_parallel_tiny(in->lambda_2, 1) || ur5_parallel_tiny(in->Gamma, 900)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 958);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25845,7 +25942,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_pa
   work->res[11] = out->pi_hat_dot;
   if (ur5_parallel_parallel_passivity_adaptive(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->r, 3) || !ur5_parallel_finite(out->r_dot, 3) || !ur5_parallel_finite(out->e, 3) || !ur5_parallel_finite(out->delta_x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->z_next, 33) || !ur5_parallel_finite(out->pivot_ratio, 1) || !ur5_parallel_finite(out->pi_hat_dot, 30)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 91)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -25933,12 +26030,18 @@ static int ur5_parallel_parallel_pid_refuse(const ur5_parallel_parallel_pid_in* 
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_pid_in_dense[sizeof(ur5_parallel_parallel_pid_in) == 35 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_pid_out_dense[sizeof(ur5_parallel_parallel_pid_out) == 22 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_pid_eval(const ur5_parallel_parallel_pid_in* in, ur5_parallel_parallel_pid_out* out, ur5_parallel_parallel_pid_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_pid_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 3) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1) || !ur5_parallel_finite(in->theta_hat, 12)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 3) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1) || ur5_parallel_tiny(in->theta_hat, 12)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 35);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25981,7 +26084,7 @@ int ur5_parallel_parallel_pid_eval(const ur5_parallel_parallel_pid_in* in, ur5_p
   work->res[7] = out->pivot_ratio;
   if (ur5_parallel_parallel_pid(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->z_next, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 22)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -26069,12 +26172,18 @@ static int ur5_parallel_parallel_pid_adaptive_gravity_refuse(const ur5_parallel_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_pid_adaptive_gravity_in_dense[sizeof(ur5_parallel_parallel_pid_adaptive_gravity_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_pid_adaptive_gravity_out_dense[sizeof(ur5_parallel_parallel_pid_adaptive_gravity_out) == 34 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_pid_adaptive_gravity_eval(const ur5_parallel_parallel_pid_adaptive_gravity_in* in, ur5_parallel_parallel_pid_adaptive_gravity_out* out, ur5_parallel_parallel_pid_adaptive_gravity_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_pid_adaptive_gravity_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 15) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1) || !ur5_parallel_finite(in->nu, 1) || !ur5_parallel_finite(in->delta, 1)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 15) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1) || ur5_parallel_tiny(in->nu, 1) || ur5_parallel_tiny(in->delta, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -26121,7 +26230,7 @@ int ur5_parallel_parallel_pid_adaptive_gravity_eval(const ur5_parallel_parallel_
   work->res[7] = out->pivot_ratio;
   if (ur5_parallel_parallel_pid_adaptive_gravity(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->z_next, 15) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 34)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -26212,12 +26321,18 @@ static int ur5_parallel_parallel_output_feedback_refuse(const ur5_parallel_paral
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_output_feedback_in_dense[sizeof(ur5_parallel_parallel_output_feedback_in) == 31 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_output_feedback_out_dense[sizeof(ur5_parallel_parallel_output_feedback_out) == 33 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_output_feedback_eval(const ur5_parallel_parallel_output_feedback_in* in, ur5_parallel_parallel_output_feedback_out* out, ur5_parallel_parallel_output_feedback_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_output_feedback_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 9) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1) || !ur5_parallel_finite(in->alpha, 1) || !ur5_parallel_finite(in->beta, 1)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 9) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1) || ur5_parallel_tiny(in->alpha, 1) || ur5_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 31);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -26268,7 +26383,7 @@ int ur5_parallel_parallel_output_feedback_eval(const ur5_parallel_parallel_outpu
   if (ur5_parallel_parallel_output_feedback(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (!(out->gain_margin[0] > 0)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->z_next, 9) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->pivot_ratio, 1) || !ur5_parallel_finite(out->v, 3) || !ur5_parallel_finite(out->k_phi, 1) || !ur5_parallel_finite(out->gain_margin, 1)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 33)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -26320,11 +26435,17 @@ static void ur5_parallel_parallel_output_feedback_init_zero(ur5_parallel_paralle
   for (k = 0; k < 9; ++k) out->z0[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_output_feedback_init_in_dense[sizeof(ur5_parallel_parallel_output_feedback_init_in) == 11 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_output_feedback_init_out_dense[sizeof(ur5_parallel_parallel_output_feedback_init_out) == 9 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_output_feedback_init_eval(const ur5_parallel_parallel_output_feedback_init_in* in, ur5_parallel_parallel_output_feedback_init_out* out, ur5_parallel_parallel_output_feedback_init_workspace* work) {
+  int scan;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->alpha, 1) || !ur5_parallel_finite(in->beta, 1)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->alpha, 1) || ur5_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 11);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.f_d, 3);
@@ -26342,7 +26463,7 @@ int ur5_parallel_parallel_output_feedback_init_eval(const ur5_parallel_parallel_
   work->arg[4] = in->beta;
   work->res[0] = out->z0;
   if (ur5_parallel_parallel_output_feedback_init(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!ur5_parallel_finite(out->z0, 9)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 9)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_PARALLEL_STATUS_OK;
 }
 

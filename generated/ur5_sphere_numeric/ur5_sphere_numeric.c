@@ -9182,6 +9182,9 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_cole_control_safe_work_bytes(casadi_
 
 #include "ur5_sphere_numeric.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -9228,22 +9231,67 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_cole_control_safe_work_bytes(casadi_
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_sphere_numeric_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_sphere_numeric_bits;
+#else
+typedef uint64_t ur5_sphere_numeric_bits;
+#endif
+typedef char ur5_sphere_numeric_bits_match[sizeof(ur5_sphere_numeric_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_sphere_numeric_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_SPHERE_NUMERIC_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_sphere_numeric_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPHERE_NUMERIC_TINY_INPUT;
-  return any;
+/* One entry of ur5_sphere_numeric_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_sphere_numeric_scan1(const unsigned char* b, ur5_sphere_numeric_bits* hi, ur5_sphere_numeric_bits* lo) {
+  ur5_sphere_numeric_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_sphere_numeric_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_sphere_numeric_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_sphere_numeric_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_SPHERE_NUMERIC_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_SPHERE_NUMERIC_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_sphere_numeric_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_SPHERE_NUMERIC_TINY_INPUT;
+  ur5_sphere_numeric_bits m_inf, m_tiny, hi = 0, lo = (ur5_sphere_numeric_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_sphere_numeric_bits)(m_inf << 1);
+  m_tiny = (ur5_sphere_numeric_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_sphere_numeric_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_numeric_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_numeric_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_numeric_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_sphere_numeric_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_sphere_numeric_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_SPHERE_NUMERIC_TINY_INPUT in magnitude set to 0. */
@@ -9331,11 +9379,17 @@ static void ur5_sphere_numeric_dynamics_zero(ur5_sphere_numeric_dynamics_out* ou
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_dynamics_in_dense[sizeof(ur5_sphere_numeric_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_dynamics_out_dense[sizeof(ur5_sphere_numeric_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_dynamics_eval(const ur5_sphere_numeric_dynamics_in* in, ur5_sphere_numeric_dynamics_out* out, ur5_sphere_numeric_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->q, 6) || !ur5_sphere_numeric_finite(in->q_dot, 6)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_numeric_tiny(in->q, 6) || ur5_sphere_numeric_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.q, 6);
     ur5_sphere_numeric_flush(work->flushed.q_dot, 6);
@@ -9350,7 +9404,7 @@ int ur5_sphere_numeric_dynamics_eval(const ur5_sphere_numeric_dynamics_in* in, u
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_sphere_numeric_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED; }
-  if (!ur5_sphere_numeric_finite(out->M, 36) || !ur5_sphere_numeric_finite(out->h, 6) || !ur5_sphere_numeric_finite(out->g, 6) || !ur5_sphere_numeric_finite(out->oMf, 16) || !ur5_sphere_numeric_finite(out->J, 36) || !ur5_sphere_numeric_finite(out->J_dot_q_dot, 6)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_numeric_finite(out, 106)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_SPHERE_NUMERIC_STATUS_OK;
 }
 
@@ -9391,12 +9445,18 @@ static void ur5_sphere_numeric_surface_zero(ur5_sphere_numeric_surface_out* out)
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_surface_in_dense[sizeof(ur5_sphere_numeric_surface_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_surface_out_dense[sizeof(ur5_sphere_numeric_surface_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_surface_eval(const ur5_sphere_numeric_surface_in* in, ur5_sphere_numeric_surface_out* out, ur5_sphere_numeric_surface_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_NUMERIC_STATUS_OK;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->u, 3) || !ur5_sphere_numeric_finite(in->u_dot, 3)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_numeric_tiny(in->u, 3) || ur5_sphere_numeric_tiny(in->u_dot, 3)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.u, 3);
     ur5_sphere_numeric_flush(work->flushed.u_dot, 3);
@@ -9411,7 +9471,7 @@ int ur5_sphere_numeric_surface_eval(const ur5_sphere_numeric_surface_in* in, ur5
   work->res[4] = out->pivot_ratio;
   if (ur5_sphere_numeric_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_numeric_finite(out->phi, 6) || !ur5_sphere_numeric_finite(out->J_r, 18) || !ur5_sphere_numeric_finite(out->J_r_dot_u_dot, 6) || !ur5_sphere_numeric_finite(out->B, 18) || !ur5_sphere_numeric_finite(out->pivot_ratio, 1)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_numeric_finite(out, 49)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   return status;
@@ -9454,12 +9514,18 @@ static void ur5_sphere_numeric_surface_dynamics_zero(ur5_sphere_numeric_surface_
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_surface_dynamics_in_dense[sizeof(ur5_sphere_numeric_surface_dynamics_in) == 24 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_surface_dynamics_out_dense[sizeof(ur5_sphere_numeric_surface_dynamics_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_surface_dynamics_eval(const ur5_sphere_numeric_surface_dynamics_in* in, ur5_sphere_numeric_surface_dynamics_out* out, ur5_sphere_numeric_surface_dynamics_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_NUMERIC_STATUS_OK;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->q, 6) || !ur5_sphere_numeric_finite(in->q_dot, 6) || !ur5_sphere_numeric_finite(in->u, 3) || !ur5_sphere_numeric_finite(in->u_dot, 3) || !ur5_sphere_numeric_finite(in->tau, 6)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_numeric_tiny(in->q, 6) || ur5_sphere_numeric_tiny(in->q_dot, 6) || ur5_sphere_numeric_tiny(in->u, 3) || ur5_sphere_numeric_tiny(in->u_dot, 3) || ur5_sphere_numeric_tiny(in->tau, 6)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 24);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.q, 6);
     ur5_sphere_numeric_flush(work->flushed.q_dot, 6);
@@ -9480,7 +9546,7 @@ int ur5_sphere_numeric_surface_dynamics_eval(const ur5_sphere_numeric_surface_dy
   work->res[4] = out->pivot_ratio;
   if (ur5_sphere_numeric_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_numeric_finite(out->H, 18) || !ur5_sphere_numeric_finite(out->N_cal, 6) || !ur5_sphere_numeric_finite(out->u_ddot, 3) || !ur5_sphere_numeric_finite(out->lambda, 3) || !ur5_sphere_numeric_finite(out->pivot_ratio, 1)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_numeric_finite(out, 31)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   return status;
@@ -9558,12 +9624,18 @@ static int ur5_sphere_numeric_cole_control_refuse(const ur5_sphere_numeric_cole_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_cole_control_in_dense[sizeof(ur5_sphere_numeric_cole_control_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_cole_control_out_dense[sizeof(ur5_sphere_numeric_cole_control_out) == 38 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_in* in, ur5_sphere_numeric_cole_control_out* out, ur5_sphere_numeric_cole_control_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_NUMERIC_STATUS_OK;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_cole_control_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->q, 6) || !ur5_sphere_numeric_finite(in->q_dot, 6) || !ur5_sphere_numeric_finite(in->u_d, 3) || !ur5_sphere_numeric_finite(in->u_dot_d, 3) || !ur5_sphere_numeric_finite(in->u_ddot_d, 3) || !ur5_sphere_numeric_finite(in->lambda_d, 3) || !ur5_sphere_numeric_finite(in->f_meas, 6) || !ur5_sphere_numeric_finite(in->z, 3) || !ur5_sphere_numeric_finite(in->k_p, 1) || !ur5_sphere_numeric_finite(in->k_v, 1) || !ur5_sphere_numeric_finite(in->k_f, 1) || !ur5_sphere_numeric_finite(in->dt, 1)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT);
-  if (ur5_sphere_numeric_tiny(in->q, 6) || ur5_sphere_numeric_tiny(in->q_dot, 6) || ur5_sphere_numeric_tiny(in->u_d, 3) || ur5_sphere_numeric_tiny(in->u_dot_d, 3) || ur5_sphere_numeric_tiny(in->u_ddot_d, 3) || ur5_sphere_numeric_tiny(in->lambda_d, 3) || ur5_sphere_numeric_tiny(in->f_meas, 6) || ur5_sphere_numeric_tiny(in->z, 3) || ur5_sphere_numeric_tiny(in->k_p, 1) || ur5_sphere_numeric_tiny(in->k_v, 1) || ur5_sphere_numeric_tiny(in->k_f, 1) || ur5_sphere_numeric_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.q, 6);
     ur5_sphere_numeric_flush(work->flushed.q_dot, 6);
@@ -9608,7 +9680,7 @@ int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_i
   work->res[10] = out->pivot_ratio;
   if (ur5_sphere_numeric_cole_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_numeric_finite(out->tau, 6) || !ur5_sphere_numeric_finite(out->tau_unsaturated, 6) || !ur5_sphere_numeric_finite(out->tau_safe, 6) || !ur5_sphere_numeric_finite(out->u, 3) || !ur5_sphere_numeric_finite(out->u_dot, 3) || !ur5_sphere_numeric_finite(out->lambda, 3) || !ur5_sphere_numeric_finite(out->e_r, 3) || !ur5_sphere_numeric_finite(out->e_f, 3) || !ur5_sphere_numeric_finite(out->z_next, 3) || !ur5_sphere_numeric_finite(out->residual, 1) || !ur5_sphere_numeric_finite(out->pivot_ratio, 1)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_sphere_numeric_finite(out, 38)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_NUMERIC_STATUS_OFF_MODEL) status = UR5_SPHERE_NUMERIC_STATUS_OFF_MODEL;

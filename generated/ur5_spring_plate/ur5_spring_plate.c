@@ -11856,6 +11856,9 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_motion_control_safe_work_bytes(casadi_
 
 #include "ur5_spring_plate.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -11902,22 +11905,67 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_motion_control_safe_work_bytes(casadi_
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_spring_plate_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_spring_plate_bits;
+#else
+typedef uint64_t ur5_spring_plate_bits;
+#endif
+typedef char ur5_spring_plate_bits_match[sizeof(ur5_spring_plate_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_spring_plate_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_SPRING_PLATE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_spring_plate_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPRING_PLATE_TINY_INPUT;
-  return any;
+/* One entry of ur5_spring_plate_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_spring_plate_scan1(const unsigned char* b, ur5_spring_plate_bits* hi, ur5_spring_plate_bits* lo) {
+  ur5_spring_plate_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_spring_plate_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_spring_plate_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_spring_plate_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_SPRING_PLATE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_SPRING_PLATE_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_spring_plate_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_SPRING_PLATE_TINY_INPUT;
+  ur5_spring_plate_bits m_inf, m_tiny, hi = 0, lo = (ur5_spring_plate_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_spring_plate_bits)(m_inf << 1);
+  m_tiny = (ur5_spring_plate_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_spring_plate_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_spring_plate_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_spring_plate_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_spring_plate_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_spring_plate_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_spring_plate_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_SPRING_PLATE_TINY_INPUT in magnitude set to 0. */
@@ -11934,32 +11982,39 @@ static int ur5_spring_plate_positive(const casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_spring_plate_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  for (; j < n * n; ++j) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_spring_plate_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_spring_plate_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12032,11 +12087,17 @@ static void ur5_spring_plate_dynamics_zero(ur5_spring_plate_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_dynamics_in_dense[sizeof(ur5_spring_plate_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_dynamics_out_dense[sizeof(ur5_spring_plate_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_dynamics_eval(const ur5_spring_plate_dynamics_in* in, ur5_spring_plate_dynamics_out* out, ur5_spring_plate_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12051,7 +12112,7 @@ int ur5_spring_plate_dynamics_eval(const ur5_spring_plate_dynamics_in* in, ur5_s
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_spring_plate_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
-  if (!ur5_spring_plate_finite(out->M, 36) || !ur5_spring_plate_finite(out->h, 6) || !ur5_spring_plate_finite(out->g, 6) || !ur5_spring_plate_finite(out->oMf, 16) || !ur5_spring_plate_finite(out->J, 36) || !ur5_spring_plate_finite(out->J_dot_q_dot, 6)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 106)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_SPRING_PLATE_STATUS_OK;
 }
 
@@ -12094,12 +12155,18 @@ static void ur5_spring_plate_environment_zero(ur5_spring_plate_environment_out* 
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_environment_in_dense[sizeof(ur5_spring_plate_environment_in) == 11 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_environment_out_dense[sizeof(ur5_spring_plate_environment_out) == 57 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in, ur5_spring_plate_environment_out* out, ur5_spring_plate_environment_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->env_params, 3)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 11);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.s, 4);
     ur5_spring_plate_flush(work->flushed.s_dot, 4);
@@ -12119,7 +12186,7 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
   work->res[6] = out->pivot_ratio;
   if (ur5_spring_plate_environment(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->p, 6) || !ur5_spring_plate_finite(out->T, 24) || !ur5_spring_plate_finite(out->T_dot_s_dot, 6) || !ur5_spring_plate_finite(out->Y, 18) || !ur5_spring_plate_finite(out->B_E, 1) || !ur5_spring_plate_finite(out->n_E, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 57)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12166,12 +12233,18 @@ static void ur5_spring_plate_coupled_dynamics_zero(ur5_spring_plate_coupled_dyna
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_coupled_dynamics_in_dense[sizeof(ur5_spring_plate_coupled_dynamics_in) == 29 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_coupled_dynamics_out_dense[sizeof(ur5_spring_plate_coupled_dynamics_out) == 92 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynamics_in* in, ur5_spring_plate_coupled_dynamics_out* out, ur5_spring_plate_coupled_dynamics_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->u, 6) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->u, 6) || ur5_spring_plate_tiny(in->env_params, 3)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 29);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12199,7 +12272,7 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
   work->res[8] = out->pivot_ratio;
   if (ur5_spring_plate_coupled_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->Q, 36) || !ur5_spring_plate_finite(out->m, 6) || !ur5_spring_plate_finite(out->Q_hat, 36) || !ur5_spring_plate_finite(out->m_hat, 6) || !ur5_spring_plate_finite(out->lambda_A, 1) || !ur5_spring_plate_finite(out->lambda_R, 2) || !ur5_spring_plate_finite(out->s_ddot_K, 3) || !ur5_spring_plate_finite(out->s_ddot_D, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 92)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12242,12 +12315,18 @@ static void ur5_spring_plate_filter_measures_zero(ur5_spring_plate_filter_measur
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_filter_measures_in_dense[sizeof(ur5_spring_plate_filter_measures_in) == 52 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_filter_measures_out_dense[sizeof(ur5_spring_plate_filter_measures_out) == 10 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures_in* in, ur5_spring_plate_filter_measures_out* out, ur5_spring_plate_filter_measures_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->v_m, 6) || !ur5_spring_plate_finite(in->F_m, 6) || !ur5_spring_plate_finite(in->W, 36)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->v_m, 6) || ur5_spring_plate_tiny(in->F_m, 6) || ur5_spring_plate_tiny(in->W, 36)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 52);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.s, 4);
     ur5_spring_plate_flush(work->flushed.v_m, 6);
@@ -12267,7 +12346,7 @@ int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures
   work->res[4] = out->pivot_ratio;
   if (ur5_spring_plate_filter_measures(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->s_dot, 4) || !ur5_spring_plate_finite(out->lambda, 3) || !ur5_spring_plate_finite(out->residual_v, 1) || !ur5_spring_plate_finite(out->residual_F, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 10)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12312,12 +12391,18 @@ static void ur5_spring_plate_environment_coordinates_zero(ur5_spring_plate_envir
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_environment_coordinates_in_dense[sizeof(ur5_spring_plate_environment_coordinates_in) == 22 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_environment_coordinates_out_dense[sizeof(ur5_spring_plate_environment_coordinates_out) == 20 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environment_coordinates_in* in, ur5_spring_plate_environment_coordinates_out* out, ur5_spring_plate_environment_coordinates_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s_guess, 4) || !ur5_spring_plate_finite(in->A, 6)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s_guess, 4) || ur5_spring_plate_tiny(in->A, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 22);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12339,7 +12424,7 @@ int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environ
   work->res[6] = out->pivot_ratio;
   if (ur5_spring_plate_environment_coordinates(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->s, 4) || !ur5_spring_plate_finite(out->p, 6) || !ur5_spring_plate_finite(out->v, 6) || !ur5_spring_plate_finite(out->residual, 1) || !ur5_spring_plate_finite(out->iterations, 1) || !ur5_spring_plate_finite(out->converged, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 20)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
@@ -12416,12 +12501,18 @@ static int ur5_spring_plate_force_control_refuse(const ur5_spring_plate_force_co
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_force_control_in_dense[sizeof(ur5_spring_plate_force_control_in) == 67 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_force_control_out_dense[sizeof(ur5_spring_plate_force_control_out) == 29 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in* in, ur5_spring_plate_force_control_out* out, ur5_spring_plate_force_control_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_A_des, 1) || !ur5_spring_plate_finite(in->K_FA, 1) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->lambda_m, 3) || ur5_spring_plate_tiny(in->env_params, 3) || ur5_spring_plate_tiny(in->s_K_des, 3) || ur5_spring_plate_tiny(in->s_dot_K_des, 3) || ur5_spring_plate_tiny(in->s_ddot_K_des, 3) || ur5_spring_plate_tiny(in->K_P, 9) || ur5_spring_plate_tiny(in->K_V, 9) || ur5_spring_plate_tiny(in->lambda_A_des, 1) || ur5_spring_plate_tiny(in->K_FA, 1) || ur5_spring_plate_tiny(in->lambda_R_des, 2) || ur5_spring_plate_tiny(in->K_FR, 4) || ur5_spring_plate_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 67);  /* every input, one pass */
+  if (scan < 0) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12473,7 +12564,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
   work->res[8] = out->pivot_ratio;
   if (ur5_spring_plate_force_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->tau, 6) || !ur5_spring_plate_finite(out->tau_unsaturated, 6) || !ur5_spring_plate_finite(out->tau_safe, 6) || !ur5_spring_plate_finite(out->a_K_ref, 3) || !ur5_spring_plate_finite(out->lambda_A_ref, 1) || !ur5_spring_plate_finite(out->s_ddot_D, 1) || !ur5_spring_plate_finite(out->lambda_R_ref, 2) || !ur5_spring_plate_finite(out->e_K, 3) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_spring_plate_finite(out, 29)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -12563,12 +12654,18 @@ static int ur5_spring_plate_motion_control_refuse(const ur5_spring_plate_motion_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_motion_control_in_dense[sizeof(ur5_spring_plate_motion_control_in) == 70 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_motion_control_out_dense[sizeof(ur5_spring_plate_motion_control_out) == 30 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_in* in, ur5_spring_plate_motion_control_out* out, ur5_spring_plate_motion_control_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_D_des, 1) || !ur5_spring_plate_finite(in->s_dot_D_des, 1) || !ur5_spring_plate_finite(in->s_ddot_D_des, 1) || !ur5_spring_plate_finite(in->K_PD, 1) || !ur5_spring_plate_finite(in->K_VD, 1) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->lambda_m, 3) || ur5_spring_plate_tiny(in->env_params, 3) || ur5_spring_plate_tiny(in->s_D_des, 1) || ur5_spring_plate_tiny(in->s_dot_D_des, 1) || ur5_spring_plate_tiny(in->s_ddot_D_des, 1) || ur5_spring_plate_tiny(in->K_PD, 1) || ur5_spring_plate_tiny(in->K_VD, 1) || ur5_spring_plate_tiny(in->s_K_des, 3) || ur5_spring_plate_tiny(in->s_dot_K_des, 3) || ur5_spring_plate_tiny(in->s_ddot_K_des, 3) || ur5_spring_plate_tiny(in->K_P, 9) || ur5_spring_plate_tiny(in->K_V, 9) || ur5_spring_plate_tiny(in->lambda_R_des, 2) || ur5_spring_plate_tiny(in->K_FR, 4) || ur5_spring_plate_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 70);  /* every input, one pass */
+  if (scan < 0) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12628,7 +12725,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
   work->res[9] = out->pivot_ratio;
   if (ur5_spring_plate_motion_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->tau, 6) || !ur5_spring_plate_finite(out->tau_unsaturated, 6) || !ur5_spring_plate_finite(out->tau_safe, 6) || !ur5_spring_plate_finite(out->a_D_ref, 1) || !ur5_spring_plate_finite(out->a_K_ref, 3) || !ur5_spring_plate_finite(out->lambda_R_ref, 2) || !ur5_spring_plate_finite(out->lambda_A, 1) || !ur5_spring_plate_finite(out->e_D, 1) || !ur5_spring_plate_finite(out->e_K, 3) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_spring_plate_finite(out, 30)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
