@@ -15,6 +15,13 @@ changing the generated code):
   math calls their float forms and the contract's constants in the kernels (PIVOT_FLOOR 1e-300,
   0 in float; ORTHOGONALITY_TOLERANCE 1e-9, below float's rounding) macros with float values;
   double stays the default (examples/cortex_m7, docs/performance.md).
+- ``hoist_io_pointers``: in each SX kernel ``casadi_f<k>``, CasADi reads an input entry as
+  ``arg[i]? arg[i][j] : 0`` and writes an output entry as ``if (res[i]!=0) res[i][j]=...``, so
+  that the compiler reloads and tests ``arg[i]`` / ``res[i]`` at every entry (the stores may
+  alias the pointer arrays): about 200 tests and branches in a tick. They become one pointer per
+  input, read once at the top (``arg[i]``, or a static array of zeros where it is NULL: the same
+  values as CasADi's 0), and one per output (``if (hg_res<i>) hg_res<i>[j]=...``: a NULL output
+  is still skipped). Every ``arg[``/``res[`` of a kernel must be of these two forms.
 - ``ascii``: the paper symbols and equations of the manifest, transliterated for C comments.
 """
 
@@ -93,6 +100,51 @@ def inline_min_max(code: str) -> str:
                                   f"'{call.strip()}' once (has CasADi's output changed?)")
         code = code[:start] + body.replace(call + "\n", inline + "\n") + code[end:]
     return code
+
+
+_KERNEL_HEAD = re.compile(
+    r"^static int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
+    r"casadi_int\* iw, casadi_real\* w, int mem\) \{$", re.M)
+_READ = re.compile(r"arg\[(\d+)\]\? arg\[\1\]\[(\d+)\] : 0")
+_WRITE = re.compile(r"if \(res\[(\d+)\]!=0\) res\[\1\]\[(\d+)\]=")
+_ZEROS = "hybridgen_zeros"
+
+
+def hoist_io_pointers(code: str) -> str:
+    """CasADi's per-entry NULL tests of ``arg[i]`` and ``res[i]`` in every SX kernel
+    ``casadi_f<k>`` as one pointer per input and output read at the top (module docstring).
+    Raises CasadiTextError where no kernel is found or a kernel uses ``arg[``/``res[`` in
+    another form."""
+    heads = list(_KERNEL_HEAD.finditer(code))
+    if not heads:
+        raise CasadiTextError("hoist_io_pointers: no SX kernel 'static int casadi_f<k>(const "
+                              "casadi_real** arg, ...' in CasADi's output")
+    pieces, last, longest = [], 0, 0
+    for head in heads:
+        end = code.index("\n}\n", head.end())
+        body = code[head.end():end]
+        reads = {int(i): 0 for i, _ in _READ.findall(body)}
+        for i, j in _READ.findall(body):
+            reads[int(i)] = max(reads[int(i)], int(j) + 1)
+        writes = sorted({int(i) for i, _ in _WRITE.findall(body)})
+        body = _READ.sub(lambda m: f"hg_arg{m[1]}[{m[2]}]", body)
+        body = _WRITE.sub(lambda m: f"if (hg_res{m[1]}) hg_res{m[1]}[{m[2]}]=", body)
+        if re.search(r"\b(arg|res)\[", body):
+            raise CasadiTextError(f"hoist_io_pointers: {head[1]} uses arg[ or res[ in a form "
+                                  "other than CasADi's entry read and write (has its output "
+                                  "changed?)")
+        longest = max([longest, *reads.values()])
+        hoisted = "".join(f"\n  const casadi_real* hg_arg{i} = arg[{i}] ? arg[{i}] : {_ZEROS};"
+                          for i in sorted(reads))
+        hoisted += "".join(f"\n  casadi_real* hg_res{i} = res[{i}];" for i in writes)
+        pieces += [code[last:head.end()], hoisted, body]
+        last = end
+    pieces.append(code[last:])
+    first = heads[0].start()
+    zeros = (f"/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */\n"
+             f"static const casadi_real {_ZEROS}[{max(longest, 1)}] = {{0}};\n\n")
+    text = "".join(pieces)
+    return text[:first] + zeros + text[first:]
 
 
 _MATH_CALLS = ("sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",

@@ -191,7 +191,8 @@ class CodegenContext:
         casadi_c, casadi_h = self._casadi_sources()
         entry_points = [reg.fn.name() for reg in self.functions]
         casadi_c = c_text.single_precision_hook(
-            c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points)),
+            c_text.hoist_io_pointers(c_text.inline_min_max(
+                c_text.void_unused_parameters(casadi_c, entry_points))),
             {"FLOOR": (PIVOT_FLOOR, PIVOT_FLOOR_SINGLE),
              "ORTHOGONALITY_TOLERANCE": (contract.ORTHOGONALITY_TOLERANCE,
                                          contract.ORTHOGONALITY_TOLERANCE_SINGLE)})

@@ -261,3 +261,56 @@ def test_stack_bound_covers_the_refusal_path(tmp_path):
     # The main chain: the kernel's frame (kilobytes: 2.3 kB for decoupled_control) is counted.
     main = frames["panda_rod_decoupled_control_eval"] + kernel("panda_rod_decoupled_control")
     assert main <= bound, (main, bound)
+
+
+def test_hoisted_io_pointers_keep_casadis_null_rules(tmp_path):
+    """derive/c_text.hoist_io_pointers on a CasADi kernel, compiled strictly: the same outputs
+    as CasADi's evaluator, an input passed as NULL read as zeros and an output passed as NULL
+    skipped (CasADi's rules for its entry points); a kernel using arg[ or res[ otherwise, or no
+    kernel at all, raises."""
+    import ctypes
+    import shutil
+    import subprocess
+
+    import casadi as cs
+    import numpy as np
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler")
+    x, y = cs.SX.sym("x", 3), cs.SX.sym("y", 2)
+    fn = cs.Function("probe", [x, y], [x[0] * y[1] + cs.sin(x), cs.vertcat(x[2] - y[0], y[1])])
+    gen = cs.CodeGenerator("probe.c", {"with_header": False, "verbose": False})
+    gen.add(fn)
+    source = Path(gen.generate(str(tmp_path) + "/"))
+    raw = c_text.inline_min_max(c_text.void_unused_parameters(source.read_text(), ["probe"]))
+    text = c_text.hoist_io_pointers(raw)
+    assert "arg[0]? arg[0]" not in text and "if (res[" not in text
+    assert "static const casadi_real hybridgen_zeros[3] = {0};" in text
+    source.write_text(text)
+    lib_path = tmp_path / "probe.so"
+    subprocess.run([cc, "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Werror", "-O2", "-fPIC",
+                    "-shared", str(source), "-o", str(lib_path), "-lm"], check=True)
+    lib = ctypes.CDLL(str(lib_path))
+    lib.probe.restype = ctypes.c_int
+    P = ctypes.POINTER(ctypes.c_double)
+
+    def call(xv, yv, outputs):
+        args = (P * 2)(*[v.ctypes.data_as(P) if v is not None else None for v in (xv, yv)])
+        res = (P * 2)(*[o.ctypes.data_as(P) if o is not None else None for o in outputs])
+        iw, w = (ctypes.c_longlong * 8)(), (ctypes.c_double * 64)()
+        assert lib.probe(args, res, iw, w, 0) == 0
+
+    xv, yv = np.array([0.3, -1.2, 2.0]), np.array([0.5, -0.7])
+    o0, o1 = np.full(3, 7.0), np.full(2, 7.0)
+    call(xv, yv, (o0, o1))
+    ref = fn(xv, yv)
+    assert np.array_equal(o0, np.array(ref[0]).ravel()) and np.array_equal(
+        o1, np.array(ref[1]).ravel())
+    o0, o1 = np.full(3, 7.0), np.full(2, 7.0)
+    call(xv, None, (o0, None))  # y NULL: zeros; the second output NULL: not written
+    assert np.array_equal(o0, np.array(fn(xv, np.zeros(2))[0]).ravel())
+    with pytest.raises(c_text.CasadiTextError, match="casadi_f0 uses arg"):
+        c_text.hoist_io_pointers(raw.replace("arg[1]? arg[1][1] : 0", "arg[1][1]", 1))
+    with pytest.raises(c_text.CasadiTextError, match="no SX kernel"):
+        c_text.hoist_io_pointers(raw.replace("static int casadi_f0(", "static int other_f0("))

@@ -491,9 +491,12 @@ def force_filter(N: cs.SX, L0o: cs.SX, f_meas: cs.SX) -> tuple[cs.SX, cs.SX]:
     W = Lambda_0o, or W = 1 where Lambda_0o = 0 exactly ("no held object": there is no
     inertial wrench Lambda_0o thetadot to remove, and Omega_f(1) = N (N^T N)^-1 N^T removes
     range T, which holds the tangential friction of a contact at o; docs/real-contact.md).
-    pivot_ratio: of W and N^T W^-1 N (a nonzero singular Lambda_0o stays SINGULAR)."""
-    empty = cs.mmax(cs.fabs(cs.vec(L0o))) == 0
-    W = cs.if_else(empty, cs.SX.eye(6), L0o)
+    pivot_ratio: of W and N^T W^-1 N (a nonzero singular Lambda_0o stays SINGULAR).
+    "Exactly 0" is sum |Lambda_0o_ij| == 0 (a sum of non-negative numbers is 0 only if each
+    is; 35 additions instead of 35 fmax), and W = Lambda_0o + [empty] 1: the same values as a
+    select per entry, with 6 additions on the diagonal instead of 36 selects."""
+    empty = cs.sum1(cs.fabs(cs.vec(L0o))) == 0
+    W = L0o + empty * cs.SX.eye(6)
     obj = Cholesky(W)
     G = obj.solve(N)  # W^-1 N
     K = Cholesky(cs.mtimes(N.T, G))

@@ -30,9 +30,9 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   cartesian3_peg_dynamics_eval             <= 72 bytes
  *   cartesian3_peg_surface_eval              <= 72 bytes
- *   cartesian3_peg_surface_coordinates_eval  <= 80 bytes
+ *   cartesian3_peg_surface_coordinates_eval  <= 64 bytes
  *   cartesian3_peg_surface_dynamics_eval     <= 72 bytes
- *   cartesian3_peg_cole_control_eval         <= 112 bytes
+ *   cartesian3_peg_cole_control_eval         <= 176 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see CARTESIAN3_PEG_STATUS_* below. A refusal takes precedence over a
@@ -291,7 +291,7 @@ int cartesian3_peg_surface_eval_batch(long n, const cartesian3_peg_surface_in* i
 size_t cartesian3_peg_surface_sizeof(int which);
 
 /* ==== cartesian3_peg_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 80 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 64 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -421,7 +421,7 @@ int cartesian3_peg_surface_dynamics_eval_batch(long n, const cartesian3_peg_surf
 size_t cartesian3_peg_surface_dynamics_sizeof(int which);
 
 /* ==== cartesian3_peg_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 112 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 176 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   double_pendulum_dynamics_eval            <= 144 bytes
- *   double_pendulum_inverse_dynamics_eval    <= 144 bytes
+ *   double_pendulum_dynamics_eval            <= 176 bytes
+ *   double_pendulum_inverse_dynamics_eval    <= 128 bytes
  *   double_pendulum_coriolis_eval            <= 80 bytes
- *   double_pendulum_regressor_eval           <= 128 bytes
+ *   double_pendulum_regressor_eval           <= 144 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see DOUBLE_PENDULUM_STATUS_* below. A refusal takes precedence over a
@@ -161,7 +161,7 @@ int double_pendulum_q_from_angles(const casadi_real* angles, casadi_real* q);
 int double_pendulum_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== double_pendulum_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 144 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 176 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -231,7 +231,7 @@ int double_pendulum_dynamics_eval_batch(long n, const double_pendulum_dynamics_i
 size_t double_pendulum_dynamics_sizeof(int which);
 
 /* ==== double_pendulum_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 144 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 128 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -331,7 +331,7 @@ int double_pendulum_coriolis_eval_batch(long n, const double_pendulum_coriolis_i
 size_t double_pendulum_coriolis_sizeof(int which);
 
 /* ==== double_pendulum_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 128 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 144 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

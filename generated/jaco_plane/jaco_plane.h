@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   jaco_plane_dynamics_eval                 <= 1312 bytes
- *   jaco_plane_inverse_dynamics_eval         <= 896 bytes
- *   jaco_plane_contact_eval                  <= 1040 bytes
- *   jaco_plane_decoupled_control_eval        <= 2880 bytes
+ *   jaco_plane_dynamics_eval                 <= 1232 bytes
+ *   jaco_plane_inverse_dynamics_eval         <= 880 bytes
+ *   jaco_plane_contact_eval                  <= 1056 bytes
+ *   jaco_plane_decoupled_control_eval        <= 2848 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see JACO_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -162,7 +162,7 @@ int jaco_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int jaco_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== jaco_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1232 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -232,7 +232,7 @@ int jaco_plane_dynamics_eval_batch(long n, const jaco_plane_dynamics_in* in, jac
 size_t jaco_plane_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 880 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -280,7 +280,7 @@ int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dyna
 size_t jaco_plane_inverse_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1040 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1056 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -349,7 +349,7 @@ int jaco_plane_contact_eval_batch(long n, const jaco_plane_contact_in* in, jaco_
 size_t jaco_plane_contact_sizeof(int which);
 
 /* ==== jaco_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2880 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2848 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

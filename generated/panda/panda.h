@@ -29,10 +29,10 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_dynamics_eval                      <= 1280 bytes
- *   panda_inverse_dynamics_eval              <= 912 bytes
- *   panda_coriolis_eval                      <= 2480 bytes
+ *   panda_inverse_dynamics_eval              <= 896 bytes
+ *   panda_coriolis_eval                      <= 2496 bytes
  *   panda_euler_pose_eval                    <= 528 bytes
- *   panda_regressor_eval                     <= 944 bytes
+ *   panda_regressor_eval                     <= 896 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_STATUS_* below. A refusal takes precedence over a
@@ -233,7 +233,7 @@ int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamic
 size_t panda_dynamics_sizeof(int which);
 
 /* ==== panda_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 912 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -281,7 +281,7 @@ int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* i
 size_t panda_inverse_dynamics_sizeof(int which);
 
 /* ==== panda_coriolis(q, q_dot) -> (C, M_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 2480 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 2496 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -385,7 +385,7 @@ int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_eul
 size_t panda_euler_pose_sizeof(int which);
 
 /* ==== panda_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 944 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -29,14 +29,14 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_parallel_dynamics_eval             <= 1280 bytes
- *   panda_parallel_task_space_dynamics_eval  <= 3152 bytes
- *   panda_parallel_gravity_regressor_eval    <= 384 bytes
- *   panda_parallel_parallel_inverse_dynamics_eval <= 3552 bytes
- *   panda_parallel_parallel_passivity_eval   <= 3520 bytes
- *   panda_parallel_parallel_pid_eval         <= 1536 bytes
+ *   panda_parallel_task_space_dynamics_eval  <= 3088 bytes
+ *   panda_parallel_gravity_regressor_eval    <= 448 bytes
+ *   panda_parallel_parallel_inverse_dynamics_eval <= 3680 bytes
+ *   panda_parallel_parallel_passivity_eval   <= 3632 bytes
+ *   panda_parallel_parallel_pid_eval         <= 1600 bytes
  *   panda_parallel_parallel_pid_adaptive_gravity_eval <= 1920 bytes
- *   panda_parallel_parallel_output_feedback_eval <= 1440 bytes
- *   panda_parallel_parallel_output_feedback_init_eval <= 288 bytes
+ *   panda_parallel_parallel_output_feedback_eval <= 1520 bytes
+ *   panda_parallel_parallel_output_feedback_init_eval <= 272 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PARALLEL_STATUS_* below. A refusal takes precedence over a
@@ -241,7 +241,7 @@ int panda_parallel_dynamics_eval_batch(long n, const panda_parallel_dynamics_in*
 size_t panda_parallel_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_task_space_dynamics(q, q_dot) -> (x, x_dot, J_A, Jdot_qdot, B, C, Bdot, g, mu_N, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 3152 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 3088 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -330,7 +330,7 @@ int panda_parallel_task_space_dynamics_eval_batch(long n, const panda_parallel_t
 size_t panda_parallel_task_space_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_gravity_regressor(q) -> (G_q) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 384 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 448 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -372,7 +372,7 @@ int panda_parallel_gravity_regressor_eval_batch(long n, const panda_parallel_gra
 size_t panda_parallel_gravity_regressor_sizeof(int which);
 
 /* ==== panda_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I, k_N) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, gain_margin, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3552 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3680 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -516,7 +516,7 @@ int panda_parallel_parallel_inverse_dynamics_eval_batch(long n, const panda_para
 size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_parallel_passivity(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, k_N) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3520 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3632 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -653,7 +653,7 @@ int panda_parallel_parallel_passivity_eval_batch(long n, const panda_parallel_pa
 size_t panda_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== panda_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1536 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1600 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -911,7 +911,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval_batch(long n, const panda_
 size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 
 /* ==== panda_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1440 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1520 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1056,7 +1056,7 @@ int panda_parallel_parallel_output_feedback_eval_batch(long n, const panda_paral
 size_t panda_parallel_parallel_output_feedback_sizeof(int which);
 
 /* ==== panda_parallel_parallel_output_feedback_init(q, f_d, f_meas, alpha, beta) -> (z0) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 288 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 272 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -29,11 +29,11 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_plane_dynamics_eval                <= 1280 bytes
- *   panda_plane_contact_eval                 <= 720 bytes
- *   panda_plane_decoupled_control_eval       <= 2688 bytes
- *   panda_plane_force_loop_eval              <= 784 bytes
- *   panda_plane_tick_000_eval                <= 3168 bytes
- *   panda_plane_tick_000_real_eval           <= 4256 bytes
+ *   panda_plane_contact_eval                 <= 752 bytes
+ *   panda_plane_decoupled_control_eval       <= 2576 bytes
+ *   panda_plane_force_loop_eval              <= 896 bytes
+ *   panda_plane_tick_000_eval                <= 3184 bytes
+ *   panda_plane_tick_000_real_eval           <= 4352 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -236,7 +236,7 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 size_t panda_plane_dynamics_sizeof(int which);
 
 /* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 720 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 752 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -305,7 +305,7 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 size_t panda_plane_contact_sizeof(int which);
 
 /* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2688 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2576 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -441,7 +441,7 @@ int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled
 size_t panda_plane_decoupled_control_sizeof(int which);
 
 /* ==== panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 784 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 896 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -528,7 +528,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[76];
+  casadi_real w[75];
 } panda_plane_force_loop_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -546,7 +546,7 @@ int panda_plane_force_loop_eval_batch(long n, const panda_plane_force_loop_in* i
 size_t panda_plane_force_loop_sizeof(int which);
 
 /* ==== panda_plane_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3168 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3184 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -728,7 +728,7 @@ int panda_plane_tick_000_eval_batch(long n, const panda_plane_tick_000_in* in, p
 size_t panda_plane_tick_000_sizeof(int which);
 
 /* ==== panda_plane_tick_000_real(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0, e_x, d_f, k_f, z_max, k_t, held) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, f_t, f_c_ff, w, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4256 bytes.
+ * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4352 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

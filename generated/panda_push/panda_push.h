@@ -29,10 +29,10 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_push_dynamics_eval                 <= 1280 bytes
- *   panda_push_contact_eval                  <= 304 bytes
- *   panda_push_unknown_env_control_eval      <= 2368 bytes
- *   panda_push_unknown_env_contact_eval      <= 1840 bytes
- *   panda_push_special_basis_eval            <= 1104 bytes
+ *   panda_push_contact_eval                  <= 368 bytes
+ *   panda_push_unknown_env_control_eval      <= 2192 bytes
+ *   panda_push_unknown_env_contact_eval      <= 1904 bytes
+ *   panda_push_special_basis_eval            <= 1136 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -234,7 +234,7 @@ int panda_push_dynamics_eval_batch(long n, const panda_push_dynamics_in* in, pan
 size_t panda_push_dynamics_sizeof(int which);
 
 /* ==== panda_push_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 304 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 368 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -303,7 +303,7 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 size_t panda_push_contact_sizeof(int which);
 
 /* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 2368 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 2192 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -418,7 +418,7 @@ int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_control_sizeof(int which);
 
 /* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a2_e, a_r, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1840 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1904 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))
@@ -524,7 +524,7 @@ int panda_push_unknown_env_contact_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_contact_sizeof(int which);
 
 /* ==== panda_push_special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1104 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1136 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))

@@ -30,10 +30,10 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_rigid_plane_dynamics_eval          <= 1280 bytes
  *   panda_rigid_plane_environment_eval       <= 128 bytes
- *   panda_rigid_plane_coupled_dynamics_eval  <= 2192 bytes
+ *   panda_rigid_plane_coupled_dynamics_eval  <= 2384 bytes
  *   panda_rigid_plane_filter_measures_eval   <= 1152 bytes
  *   panda_rigid_plane_environment_coordinates_eval <= 912 bytes
- *   panda_rigid_plane_force_control_eval     <= 2352 bytes
+ *   panda_rigid_plane_force_control_eval     <= 2576 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -300,7 +300,7 @@ int panda_rigid_plane_environment_eval_batch(long n, const panda_rigid_plane_env
 size_t panda_rigid_plane_environment_sizeof(int which);
 
 /* ==== panda_rigid_plane_coupled_dynamics(q, q_dot, s, s_dot, u) -> (Q, m, Q_hat, m_hat, lambda_R, s_ddot_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2192 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2384 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -536,7 +536,7 @@ int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rig
 size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
 
 /* ==== panda_rigid_plane_force_control(q, q_dot, s, s_dot, lambda_m, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2352 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2576 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -29,15 +29,15 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_rod_dynamics_eval                  <= 1280 bytes
- *   panda_rod_contact_eval                   <= 768 bytes
- *   panda_rod_contact_dynamics_eval          <= 3040 bytes
- *   panda_rod_decoupled_control_eval         <= 2640 bytes
- *   panda_rod_force_loop_eval                <= 608 bytes
- *   panda_rod_projections_eval               <= 1488 bytes
- *   panda_rod_projections_general_eval       <= 832 bytes
- *   panda_rod_complement_eval                <= 272 bytes
- *   panda_rod_tick_000_eval                  <= 3056 bytes
- *   panda_rod_tick_000_special_eval          <= 2576 bytes
+ *   panda_rod_contact_eval                   <= 672 bytes
+ *   panda_rod_contact_dynamics_eval          <= 2800 bytes
+ *   panda_rod_decoupled_control_eval         <= 2544 bytes
+ *   panda_rod_force_loop_eval                <= 720 bytes
+ *   panda_rod_projections_eval               <= 1920 bytes
+ *   panda_rod_projections_general_eval       <= 816 bytes
+ *   panda_rod_complement_eval                <= 288 bytes
+ *   panda_rod_tick_000_eval                  <= 2992 bytes
+ *   panda_rod_tick_000_special_eval          <= 2704 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -244,7 +244,7 @@ int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda
 size_t panda_rod_dynamics_sizeof(int which);
 
 /* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 768 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 672 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -313,7 +313,7 @@ int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_r
 size_t panda_rod_contact_sizeof(int which);
 
 /* ==== panda_rod_contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 3040 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2800 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -430,7 +430,7 @@ int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynami
 size_t panda_rod_contact_dynamics_sizeof(int which);
 
 /* ==== panda_rod_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2640 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2544 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -566,7 +566,7 @@ int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_con
 size_t panda_rod_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 608 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 720 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -654,7 +654,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[64];
+  casadi_real w[63];
 } panda_rod_force_loop_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -672,7 +672,7 @@ int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, p
 size_t panda_rod_force_loop_sizeof(int which);
 
 /* ==== panda_rod_projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1488 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1920 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -764,7 +764,7 @@ int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in,
 size_t panda_rod_projections_sizeof(int which);
 
 /* ==== panda_rod_projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 832 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 816 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -842,7 +842,7 @@ int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections
 size_t panda_rod_projections_general_sizeof(int which);
 
 /* ==== panda_rod_complement(N) -> (T, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 272 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 288 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -891,7 +891,7 @@ int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, p
 size_t panda_rod_complement_sizeof(int which);
 
 /* ==== panda_rod_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3056 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2992 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1074,7 +1074,7 @@ int panda_rod_tick_000_eval_batch(long n, const panda_rod_tick_000_in* in, panda
 size_t panda_rod_tick_000_sizeof(int which);
 
 /* ==== panda_rod_tick_000_special(q, q_dot, f_meas, alpha_d, z, k_p, k_i, dt, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2576 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2704 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

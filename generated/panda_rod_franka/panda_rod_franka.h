@@ -29,9 +29,9 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_rod_franka_dynamics_eval           <= 1280 bytes
- *   panda_rod_franka_contact_eval            <= 768 bytes
- *   panda_rod_franka_decoupled_control_eval  <= 2672 bytes
- *   panda_rod_franka_force_loop_eval         <= 608 bytes
+ *   panda_rod_franka_contact_eval            <= 672 bytes
+ *   panda_rod_franka_decoupled_control_eval  <= 2576 bytes
+ *   panda_rod_franka_force_loop_eval         <= 720 bytes
  *   panda_rod_franka_payload_eval            <= 256 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -238,7 +238,7 @@ int panda_rod_franka_dynamics_eval_batch(long n, const panda_rod_franka_dynamics
 size_t panda_rod_franka_dynamics_sizeof(int which);
 
 /* ==== panda_rod_franka_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 768 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 672 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -307,7 +307,7 @@ int panda_rod_franka_contact_eval_batch(long n, const panda_rod_franka_contact_i
 size_t panda_rod_franka_contact_sizeof(int which);
 
 /* ==== panda_rod_franka_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, g, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2672 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2576 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -447,7 +447,7 @@ int panda_rod_franka_decoupled_control_eval_batch(long n, const panda_rod_franka
 size_t panda_rod_franka_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_franka_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 608 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 720 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -535,7 +535,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[64];
+  casadi_real w[63];
 } panda_rod_franka_force_loop_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

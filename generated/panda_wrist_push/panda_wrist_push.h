@@ -29,7 +29,7 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_wrist_push_dynamics_eval           <= 1280 bytes
- *   panda_wrist_push_wrist_control_eval      <= 1248 bytes
+ *   panda_wrist_push_wrist_control_eval      <= 1296 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_WRIST_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -228,7 +228,7 @@ int panda_wrist_push_dynamics_eval_batch(long n, const panda_wrist_push_dynamics
 size_t panda_wrist_push_dynamics_sizeof(int which);
 
 /* ==== panda_wrist_push_wrist_control(R_e, v_r, S1, T2, u_m, u_f) -> (f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality, rotation) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1248 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1296 bytes.
  *
  * Inputs:
  *   R_e[3x3, column-major] orientation of the end-effector frame E (3 x 3, world axes; E = the operational frame F at the wrist's rest)

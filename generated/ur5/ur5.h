@@ -28,8 +28,8 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_dynamics_eval                        <= 1008 bytes
- *   ur5_inverse_dynamics_eval                <= 720 bytes
+ *   ur5_dynamics_eval                        <= 1024 bytes
+ *   ur5_inverse_dynamics_eval                <= 704 bytes
  *   ur5_coriolis_eval                        <= 1088 bytes
  *   ur5_euler_pose_eval                      <= 448 bytes
  *   ur5_regressor_eval                       <= 544 bytes
@@ -163,7 +163,7 @@ int ur5_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -233,7 +233,7 @@ int ur5_dynamics_eval_batch(long n, const ur5_dynamics_in* in, ur5_dynamics_out*
 size_t ur5_dynamics_sizeof(int which);
 
 /* ==== ur5_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 720 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 704 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_cone_groove_dynamics_eval            <= 1008 bytes
- *   ur5_cone_groove_contact_eval             <= 592 bytes
- *   ur5_cone_groove_decoupled_control_eval   <= 2304 bytes
+ *   ur5_cone_groove_dynamics_eval            <= 1024 bytes
+ *   ur5_cone_groove_contact_eval             <= 624 bytes
+ *   ur5_cone_groove_decoupled_control_eval   <= 2288 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_CONE_GROOVE_STATUS_* below. A refusal takes precedence over a
@@ -160,7 +160,7 @@ int ur5_cone_groove_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_cone_groove_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_cone_groove_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -230,7 +230,7 @@ int ur5_cone_groove_dynamics_eval_batch(long n, const ur5_cone_groove_dynamics_i
 size_t ur5_cone_groove_dynamics_sizeof(int which);
 
 /* ==== ur5_cone_groove_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 592 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 624 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -299,7 +299,7 @@ int ur5_cone_groove_contact_eval_batch(long n, const ur5_cone_groove_contact_in*
 size_t ur5_cone_groove_contact_sizeof(int which);
 
 /* ==== ur5_cone_groove_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2304 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2288 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -28,8 +28,8 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_edge_dynamics_eval                   <= 1008 bytes
- *   ur5_edge_contact_eval                    <= 656 bytes
+ *   ur5_edge_dynamics_eval                   <= 1024 bytes
+ *   ur5_edge_contact_eval                    <= 624 bytes
  *   ur5_edge_decoupled_control_eval          <= 2208 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -160,7 +160,7 @@ int ur5_edge_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_edge_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_edge_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -230,7 +230,7 @@ int ur5_edge_dynamics_eval_batch(long n, const ur5_edge_dynamics_in* in, ur5_edg
 size_t ur5_edge_dynamics_sizeof(int which);
 
 /* ==== ur5_edge_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 656 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 624 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

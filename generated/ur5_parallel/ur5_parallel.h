@@ -28,16 +28,16 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_parallel_dynamics_eval               <= 592 bytes
- *   ur5_parallel_task_space_dynamics_eval    <= 960 bytes
- *   ur5_parallel_task_space_regressor_eval   <= 848 bytes
- *   ur5_parallel_gravity_regressor_eval      <= 400 bytes
- *   ur5_parallel_parallel_inverse_dynamics_eval <= 1232 bytes
- *   ur5_parallel_parallel_passivity_eval     <= 1200 bytes
+ *   ur5_parallel_dynamics_eval               <= 656 bytes
+ *   ur5_parallel_task_space_dynamics_eval    <= 912 bytes
+ *   ur5_parallel_task_space_regressor_eval   <= 832 bytes
+ *   ur5_parallel_gravity_regressor_eval      <= 368 bytes
+ *   ur5_parallel_parallel_inverse_dynamics_eval <= 1312 bytes
+ *   ur5_parallel_parallel_passivity_eval     <= 1264 bytes
  *   ur5_parallel_parallel_passivity_adaptive_eval <= 11616 bytes
- *   ur5_parallel_parallel_pid_eval           <= 400 bytes
- *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 592 bytes
- *   ur5_parallel_parallel_output_feedback_eval <= 464 bytes
+ *   ur5_parallel_parallel_pid_eval           <= 368 bytes
+ *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 608 bytes
+ *   ur5_parallel_parallel_output_feedback_eval <= 480 bytes
  *   ur5_parallel_parallel_output_feedback_init_eval <= 176 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -175,7 +175,7 @@ int ur5_parallel_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_parallel_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_parallel_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 592 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 656 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -245,7 +245,7 @@ int ur5_parallel_dynamics_eval_batch(long n, const ur5_parallel_dynamics_in* in,
 size_t ur5_parallel_dynamics_sizeof(int which);
 
 /* ==== ur5_parallel_task_space_dynamics(q, q_dot) -> (x, x_dot, J_A, Jdot_qdot, B, C, Bdot, g, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 960 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 912 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -330,7 +330,7 @@ int ur5_parallel_task_space_dynamics_eval_batch(long n, const ur5_parallel_task_
 size_t ur5_parallel_task_space_dynamics_sizeof(int which);
 
 /* ==== ur5_parallel_task_space_regressor(q, q_dot, r, r_dot) -> (Y, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 848 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 832 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -389,7 +389,7 @@ int ur5_parallel_task_space_regressor_eval_batch(long n, const ur5_parallel_task
 size_t ur5_parallel_task_space_regressor_sizeof(int which);
 
 /* ==== ur5_parallel_gravity_regressor(q) -> (G, G_q, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 400 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 368 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -442,7 +442,7 @@ int ur5_parallel_gravity_regressor_eval_batch(long n, const ur5_parallel_gravity
 size_t ur5_parallel_gravity_regressor_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, gain_margin, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1232 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1312 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -581,7 +581,7 @@ int ur5_parallel_parallel_inverse_dynamics_eval_batch(long n, const ur5_parallel
 size_t ur5_parallel_parallel_inverse_dynamics_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_passivity(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1200 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1264 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -856,7 +856,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval_batch(long n, const ur5_parall
 size_t ur5_parallel_parallel_passivity_adaptive_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 400 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 368 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -977,7 +977,7 @@ int ur5_parallel_parallel_pid_eval_batch(long n, const ur5_parallel_parallel_pid
 size_t ur5_parallel_parallel_pid_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 592 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 608 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1104,7 +1104,7 @@ int ur5_parallel_parallel_pid_adaptive_gravity_eval_batch(long n, const ur5_para
 size_t ur5_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 464 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 480 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
