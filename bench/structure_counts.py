@@ -2,8 +2,8 @@
 docs/performance.md "Task-declared structure" and "The wrapper's checks"): bench/run.py's
 pools, harness and cachegrind count mode (simulated 32 KiB I1/D1), per call, with the SX
 operations and .text of each, and where the instructions go: per C function (cachegrind's
-own attribution, so a static helper the compiler inlined counts in its caller; ``libm``
-gathers sin, cos and the other libm entries).
+own attribution, so a static helper the compiler inlined counts in its caller; libm's entries
+under their own names, e.g. ``__sincos_fma``).
 `python bench/structure_counts.py [task [fn ...]]` (default panda_rod tick_000
 tick_000_special) prints one JSON object."""
 
@@ -28,18 +28,14 @@ CALLS = (1000, 3000)
 
 
 def per_function(path: Path) -> dict[str, int]:
-    """Instructions (Ir) per C function of one cachegrind output file; libm's and libc's
-    entries (sin, cos, sincos, ...: the file is not the task's) under ``libm``."""
+    """Instructions (Ir) per C function of one cachegrind output file."""
     totals: dict[str, int] = {}
-    name, lib = "?", False
+    name = "?"
     for line in path.read_text().splitlines():
-        if line.startswith("fl="):
-            lib = "libm" in line or "libc" in line
-        elif line.startswith("fn="):
+        if line.startswith("fn="):
             name = line[3:]
         elif line and line[0].isdigit():
-            key = "libm" if lib else name
-            totals[key] = totals.get(key, 0) + int(line.split()[1])
+            totals[name] = totals.get(name, 0) + int(line.split()[1])
     return totals
 
 
