@@ -72,6 +72,7 @@ from hybridgen.runtime.core.contract import (
 
 from . import c_text, stack_usage
 from . import environment as environment_table
+from . import structure as structure_table
 from .models import Robot
 from .ports import Port
 from .schemes import DERIVATIONS
@@ -190,7 +191,8 @@ class CodegenContext:
         casadi_c, casadi_h = self._casadi_sources()
         entry_points = [reg.fn.name() for reg in self.functions]
         casadi_c = c_text.single_precision_hook(
-            c_text.inline_min_max(c_text.void_unused_parameters(casadi_c, entry_points)),
+            c_text.hoist_io_pointers(c_text.inline_min_max(
+                c_text.void_unused_parameters(casadi_c, entry_points))),
             {"FLOOR": (PIVOT_FLOOR, PIVOT_FLOOR_SINGLE),
              "ORTHOGONALITY_TOLERANCE": (contract.ORTHOGONALITY_TOLERANCE,
                                          contract.ORTHOGONALITY_TOLERANCE_SINGLE)})
@@ -579,6 +581,8 @@ def generate(task: Task, out_dir: str | Path) -> Path:
         }
     if task.workcell is not None:
         header["workcell"] = task.workcell.describe()
+    if task.structure is not None:
+        header["structure"] = structure_table.describe(task.structure)
     ctx = CodegenContext(task.name, banner, header)
     for d in derivations:
         d.requires(task)

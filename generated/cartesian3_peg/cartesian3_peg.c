@@ -123,76 +123,86 @@ static const casadi_int casadi_s6[3] = {3, 2, 1};
 static const casadi_int casadi_s7[3] = {2, 1, 1};
 
 /* cartesian3_peg_dynamics:(q[3],q_dot[3])->(M[3x3],h[3],g[3],oMf[4x4],J[6x3],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[3] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3;
   a0=7.;
-  if (res[0]!=0) res[0][0]=a0;
+  if (hg_res0) hg_res0[0]=a0;
   a0=0.;
-  if (res[0]!=0) res[0][1]=a0;
-  if (res[0]!=0) res[0][2]=a0;
-  if (res[0]!=0) res[0][3]=a0;
+  if (hg_res0) hg_res0[1]=a0;
+  if (hg_res0) hg_res0[2]=a0;
+  if (hg_res0) hg_res0[3]=a0;
   a1=3.;
-  if (res[0]!=0) res[0][4]=a1;
-  if (res[0]!=0) res[0][5]=a0;
-  if (res[0]!=0) res[0][6]=a0;
-  if (res[0]!=0) res[0][7]=a0;
+  if (hg_res0) hg_res0[4]=a1;
+  if (hg_res0) hg_res0[5]=a0;
+  if (hg_res0) hg_res0[6]=a0;
+  if (hg_res0) hg_res0[7]=a0;
   a1=1.;
-  if (res[0]!=0) res[0][8]=a1;
-  if (res[1]!=0) res[1][0]=a0;
-  if (res[1]!=0) res[1][1]=a0;
+  if (hg_res0) hg_res0[8]=a1;
+  if (hg_res1) hg_res1[0]=a0;
+  if (hg_res1) hg_res1[1]=a0;
   a2=9.8100000000000005e+00;
-  if (res[1]!=0) res[1][2]=a2;
-  if (res[2]!=0) res[2][0]=a0;
-  if (res[2]!=0) res[2][1]=a0;
-  if (res[2]!=0) res[2][2]=a2;
-  if (res[3]!=0) res[3][0]=a1;
-  if (res[3]!=0) res[3][1]=a0;
-  if (res[3]!=0) res[3][2]=a0;
-  if (res[3]!=0) res[3][3]=a0;
-  if (res[3]!=0) res[3][4]=a0;
-  if (res[3]!=0) res[3][5]=a1;
-  if (res[3]!=0) res[3][6]=a0;
-  if (res[3]!=0) res[3][7]=a0;
-  if (res[3]!=0) res[3][8]=a0;
-  if (res[3]!=0) res[3][9]=a0;
-  if (res[3]!=0) res[3][10]=a1;
-  if (res[3]!=0) res[3][11]=a0;
-  a2=arg[0]? arg[0][0] : 0;
-  if (res[3]!=0) res[3][12]=a2;
-  a2=arg[0]? arg[0][1] : 0;
-  if (res[3]!=0) res[3][13]=a2;
+  if (hg_res1) hg_res1[2]=a2;
+  if (hg_res2) hg_res2[0]=a0;
+  if (hg_res2) hg_res2[1]=a0;
+  if (hg_res2) hg_res2[2]=a2;
+  if (hg_res3) hg_res3[0]=a1;
+  if (hg_res3) hg_res3[1]=a0;
+  if (hg_res3) hg_res3[2]=a0;
+  if (hg_res3) hg_res3[3]=a0;
+  if (hg_res3) hg_res3[4]=a0;
+  if (hg_res3) hg_res3[5]=a1;
+  if (hg_res3) hg_res3[6]=a0;
+  if (hg_res3) hg_res3[7]=a0;
+  if (hg_res3) hg_res3[8]=a0;
+  if (hg_res3) hg_res3[9]=a0;
+  if (hg_res3) hg_res3[10]=a1;
+  if (hg_res3) hg_res3[11]=a0;
+  a2=hg_arg0[0];
+  if (hg_res3) hg_res3[12]=a2;
+  a2=hg_arg0[1];
+  if (hg_res3) hg_res3[13]=a2;
   a2=5.0000000000000000e-01;
-  a3=arg[0]? arg[0][2] : 0;
+  a3=hg_arg0[2];
   a2=(a2+a3);
   a3=-2.0000000000000001e-01;
   a2=(a2+a3);
-  if (res[3]!=0) res[3][14]=a2;
-  if (res[3]!=0) res[3][15]=a1;
-  if (res[4]!=0) res[4][0]=a1;
-  if (res[4]!=0) res[4][1]=a0;
-  if (res[4]!=0) res[4][2]=a0;
-  if (res[4]!=0) res[4][3]=a0;
-  if (res[4]!=0) res[4][4]=a0;
-  if (res[4]!=0) res[4][5]=a0;
-  if (res[4]!=0) res[4][6]=a0;
-  if (res[4]!=0) res[4][7]=a1;
-  if (res[4]!=0) res[4][8]=a0;
-  if (res[4]!=0) res[4][9]=a0;
-  if (res[4]!=0) res[4][10]=a0;
-  if (res[4]!=0) res[4][11]=a0;
-  if (res[4]!=0) res[4][12]=a0;
-  if (res[4]!=0) res[4][13]=a0;
-  if (res[4]!=0) res[4][14]=a1;
-  if (res[4]!=0) res[4][15]=a0;
-  if (res[4]!=0) res[4][16]=a0;
-  if (res[4]!=0) res[4][17]=a0;
-  if (res[5]!=0) res[5][0]=a0;
-  if (res[5]!=0) res[5][1]=a0;
-  if (res[5]!=0) res[5][2]=a0;
-  if (res[5]!=0) res[5][3]=a0;
-  if (res[5]!=0) res[5][4]=a0;
-  if (res[5]!=0) res[5][5]=a0;
+  if (hg_res3) hg_res3[14]=a2;
+  if (hg_res3) hg_res3[15]=a1;
+  if (hg_res4) hg_res4[0]=a1;
+  if (hg_res4) hg_res4[1]=a0;
+  if (hg_res4) hg_res4[2]=a0;
+  if (hg_res4) hg_res4[3]=a0;
+  if (hg_res4) hg_res4[4]=a0;
+  if (hg_res4) hg_res4[5]=a0;
+  if (hg_res4) hg_res4[6]=a0;
+  if (hg_res4) hg_res4[7]=a1;
+  if (hg_res4) hg_res4[8]=a0;
+  if (hg_res4) hg_res4[9]=a0;
+  if (hg_res4) hg_res4[10]=a0;
+  if (hg_res4) hg_res4[11]=a0;
+  if (hg_res4) hg_res4[12]=a0;
+  if (hg_res4) hg_res4[13]=a0;
+  if (hg_res4) hg_res4[14]=a1;
+  if (hg_res4) hg_res4[15]=a0;
+  if (hg_res4) hg_res4[16]=a0;
+  if (hg_res4) hg_res4[17]=a0;
+  if (hg_res5) hg_res5[0]=a0;
+  if (hg_res5) hg_res5[1]=a0;
+  if (hg_res5) hg_res5[2]=a0;
+  if (hg_res5) hg_res5[3]=a0;
+  if (hg_res5) hg_res5[4]=a0;
+  if (hg_res5) hg_res5[5]=a0;
   return 0;
 }
 
@@ -282,28 +292,33 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_dynamics_work_bytes(casadi_int *sz_arg, 
 
 /* cartesian3_peg_surface:(u,u_dot)->(phi[3],J_r[3],J_r_dot_u_dot[3],B[3x2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=1.0000000000000001e-01;
-  if (res[0]!=0) res[0][0]=a0;
+  if (hg_res0) hg_res0[0]=a0;
   a0=-5.0000000000000003e-02;
-  if (res[0]!=0) res[0][1]=a0;
-  a0=arg[0]? arg[0][0] : 0;
-  if (res[0]!=0) res[0][2]=a0;
+  if (hg_res0) hg_res0[1]=a0;
+  a0=hg_arg0[0];
+  if (hg_res0) hg_res0[2]=a0;
   a0=0.;
-  if (res[1]!=0) res[1][0]=a0;
-  if (res[1]!=0) res[1][1]=a0;
+  if (hg_res1) hg_res1[0]=a0;
+  if (hg_res1) hg_res1[1]=a0;
   a1=1.;
-  if (res[1]!=0) res[1][2]=a1;
-  if (res[2]!=0) res[2][0]=a0;
-  if (res[2]!=0) res[2][1]=a0;
-  if (res[2]!=0) res[2][2]=a0;
-  if (res[3]!=0) res[3][0]=a1;
-  if (res[3]!=0) res[3][1]=a0;
-  if (res[3]!=0) res[3][2]=a0;
-  if (res[3]!=0) res[3][3]=a0;
-  if (res[3]!=0) res[3][4]=a1;
-  if (res[3]!=0) res[3][5]=a0;
+  if (hg_res1) hg_res1[2]=a1;
+  if (hg_res2) hg_res2[0]=a0;
+  if (hg_res2) hg_res2[1]=a0;
+  if (hg_res2) hg_res2[2]=a0;
+  if (hg_res3) hg_res3[0]=a1;
+  if (hg_res3) hg_res3[1]=a0;
+  if (hg_res3) hg_res3[2]=a0;
+  if (hg_res3) hg_res3[3]=a0;
+  if (hg_res3) hg_res3[4]=a1;
+  if (hg_res3) hg_res3[5]=a0;
   return 0;
 }
 
@@ -389,21 +404,27 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_work_bytes(casadi_int *sz_arg, c
 
 /* cartesian3_peg_surface_coordinates:(q[3],q_dot[3])->(u,u_dot,X[3],residual) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=5.0000000000000000e-01;
-  a1=arg[0]? arg[0][2] : 0;
+  a1=hg_arg0[2];
   a0=(a0+a1);
   a1=-2.0000000000000001e-01;
   a0=(a0+a1);
-  if (res[0]!=0) res[0][0]=a0;
-  a1=arg[1]? arg[1][2] : 0;
-  if (res[1]!=0) res[1][0]=a1;
-  a1=arg[0]? arg[0][0] : 0;
-  if (res[2]!=0) res[2][0]=a1;
-  a2=arg[0]? arg[0][1] : 0;
-  if (res[2]!=0) res[2][1]=a2;
-  if (res[2]!=0) res[2][2]=a0;
+  if (hg_res0) hg_res0[0]=a0;
+  a1=hg_arg1[2];
+  if (hg_res1) hg_res1[0]=a1;
+  a1=hg_arg0[0];
+  if (hg_res2) hg_res2[0]=a1;
+  a2=hg_arg0[1];
+  if (hg_res2) hg_res2[1]=a2;
+  if (hg_res2) hg_res2[2]=a0;
   a0=1.0000000000000001e-01;
   a1=(a1-a0);
   a1=casadi_sq(a1);
@@ -412,7 +433,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a2=casadi_sq(a2);
   a1=(a1+a2);
   a1=sqrt(a1);
-  if (res[3]!=0) res[3][0]=a1;
+  if (hg_res3) hg_res3[0]=a1;
   return 0;
 }
 
@@ -498,26 +519,32 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_coordinates_work_bytes(casadi_in
 
 /* cartesian3_peg_surface_dynamics:(q[3],q_dot[3],u,u_dot,tau[3])->(H[3],N_cal[3],u_ddot,lambda[2],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
   a0=0.;
-  if (res[0]!=0) res[0][0]=a0;
-  if (res[0]!=0) res[0][1]=a0;
+  if (hg_res0) hg_res0[0]=a0;
+  if (hg_res0) hg_res0[1]=a0;
   a1=1.;
-  if (res[0]!=0) res[0][2]=a1;
-  if (res[1]!=0) res[1][0]=a0;
-  if (res[1]!=0) res[1][1]=a0;
+  if (hg_res0) hg_res0[2]=a1;
+  if (hg_res1) hg_res1[0]=a0;
+  if (hg_res1) hg_res1[1]=a0;
   a0=9.8100000000000005e+00;
-  if (res[1]!=0) res[1][2]=a0;
-  a1=arg[4]? arg[4][2] : 0;
+  if (hg_res1) hg_res1[2]=a0;
+  a1=hg_arg4[2];
   a1=(a1-a0);
-  if (res[2]!=0) res[2][0]=a1;
-  a1=arg[4]? arg[4][0] : 0;
-  if (res[3]!=0) res[3][0]=a1;
-  a1=arg[4]? arg[4][1] : 0;
-  if (res[3]!=0) res[3][1]=a1;
+  if (hg_res2) hg_res2[0]=a1;
+  a1=hg_arg4[0];
+  if (hg_res3) hg_res3[0]=a1;
+  a1=hg_arg4[1];
+  if (hg_res3) hg_res3[1]=a1;
   a1=1.4285714285714285e-01;
-  if (res[4]!=0) res[4][0]=a1;
+  if (hg_res4) hg_res4[0]=a1;
   return 0;
 }
 
@@ -611,40 +638,63 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_surface_dynamics_work_bytes(casadi_int *
 
 /* cartesian3_peg_cole_control:(q[3],q_dot[3],u_d,u_dot_d,u_ddot_d,lambda_d[2],f_meas[3],z[2],k_p,k_v,k_f,dt)->(tau[3],tau_unsaturated[3],tau_safe[3],u,u_dot,lambda[2],e_r,e_f[2],z_next[2],residual,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13;
-  a00=arg[5]? arg[5][0] : 0;
-  a01=arg[10]? arg[10][0] : 0;
-  a02=arg[7]? arg[7][0] : 0;
-  a03=arg[11]? arg[11][0] : 0;
-  a04=arg[6]? arg[6][0] : 0;
+  a00=hg_arg5[0];
+  a01=hg_arg10[0];
+  a02=hg_arg7[0];
+  a03=hg_arg11[0];
+  a04=hg_arg6[0];
   a05=(a00-a04);
   a06=(a03*a05);
   a02=(a02+a06);
   a06=(a01*a02);
   a00=(a00+a06);
-  if (res[0]!=0) res[0][0]=a00;
-  a06=arg[5]? arg[5][1] : 0;
-  a07=arg[7]? arg[7][1] : 0;
-  a08=arg[6]? arg[6][1] : 0;
+  if (hg_res0) hg_res0[0]=a00;
+  a06=hg_arg5[1];
+  a07=hg_arg7[1];
+  a08=hg_arg6[1];
   a09=(a06-a08);
   a03=(a03*a09);
   a07=(a07+a03);
   a01=(a01*a07);
   a06=(a06+a01);
-  if (res[0]!=0) res[0][1]=a06;
-  a01=arg[4]? arg[4][0] : 0;
-  a03=arg[9]? arg[9][0] : 0;
-  a10=arg[3]? arg[3][0] : 0;
-  a11=arg[1]? arg[1][2] : 0;
+  if (hg_res0) hg_res0[1]=a06;
+  a01=hg_arg4[0];
+  a03=hg_arg9[0];
+  a10=hg_arg3[0];
+  a11=hg_arg1[2];
   a10=(a10-a11);
   a03=(a03*a10);
   a01=(a01+a03);
-  a03=arg[8]? arg[8][0] : 0;
-  a10=arg[2]? arg[2][0] : 0;
+  a03=hg_arg8[0];
+  a10=hg_arg2[0];
   a12=5.0000000000000000e-01;
-  a13=arg[0]? arg[0][2] : 0;
+  a13=hg_arg0[2];
   a12=(a12+a13);
   a13=-2.0000000000000001e-01;
   a12=(a12+a13);
@@ -653,46 +703,46 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a03);
   a03=9.8100000000000005e+00;
   a01=(a01+a03);
-  if (res[0]!=0) res[0][2]=a01;
-  if (res[1]!=0) res[1][0]=a00;
-  if (res[1]!=0) res[1][1]=a06;
-  if (res[1]!=0) res[1][2]=a01;
+  if (hg_res0) hg_res0[2]=a01;
+  if (hg_res1) hg_res1[0]=a00;
+  if (hg_res1) hg_res1[1]=a06;
+  if (hg_res1) hg_res1[2]=a01;
   a01=140.;
-  a06=arg[1]? arg[1][0] : 0;
+  a06=hg_arg1[0];
   a01=(a01*a06);
   a01=(-a01);
-  if (res[2]!=0) res[2][0]=a01;
+  if (hg_res2) hg_res2[0]=a01;
   a01=60.;
-  a06=arg[1]? arg[1][1] : 0;
+  a06=hg_arg1[1];
   a01=(a01*a06);
   a01=(-a01);
-  if (res[2]!=0) res[2][1]=a01;
+  if (hg_res2) hg_res2[1]=a01;
   a01=20.;
   a01=(a01*a11);
   a03=(a03-a01);
-  if (res[2]!=0) res[2][2]=a03;
-  if (res[3]!=0) res[3][0]=a12;
-  if (res[4]!=0) res[4][0]=a11;
-  if (res[5]!=0) res[5][0]=a04;
-  if (res[5]!=0) res[5][1]=a08;
-  if (res[6]!=0) res[6][0]=a10;
-  if (res[7]!=0) res[7][0]=a05;
-  if (res[7]!=0) res[7][1]=a09;
-  if (res[8]!=0) res[8][0]=a02;
-  if (res[8]!=0) res[8][1]=a07;
-  a07=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[2]=a03;
+  if (hg_res3) hg_res3[0]=a12;
+  if (hg_res4) hg_res4[0]=a11;
+  if (hg_res5) hg_res5[0]=a04;
+  if (hg_res5) hg_res5[1]=a08;
+  if (hg_res6) hg_res6[0]=a10;
+  if (hg_res7) hg_res7[0]=a05;
+  if (hg_res7) hg_res7[1]=a09;
+  if (hg_res8) hg_res8[0]=a02;
+  if (hg_res8) hg_res8[1]=a07;
+  a07=hg_arg0[0];
   a02=1.0000000000000001e-01;
   a07=(a07-a02);
   a07=casadi_sq(a07);
-  a02=arg[0]? arg[0][1] : 0;
+  a02=hg_arg0[1];
   a09=-5.0000000000000003e-02;
   a02=(a02-a09);
   a02=casadi_sq(a02);
   a07=(a07+a02);
   a07=sqrt(a07);
-  if (res[9]!=0) res[9][0]=a07;
+  if (hg_res9) hg_res9[0]=a07;
   a07=1.;
-  if (res[10]!=0) res[10][0]=a07;
+  if (hg_res10) hg_res10[0]=a07;
   return 0;
 }
 
@@ -812,24 +862,26 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_work_bytes(casadi_int *sz_a
 
 /* cartesian3_peg_cole_control_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=140.;
-  a1=arg[1]? arg[1][0] : 0;
+  a1=hg_arg1[0];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][0]=a0;
+  if (hg_res0) hg_res0[0]=a0;
   a0=60.;
-  a1=arg[1]? arg[1][1] : 0;
+  a1=hg_arg1[1];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][1]=a0;
+  if (hg_res0) hg_res0[1]=a0;
   a0=9.8100000000000005e+00;
   a1=20.;
-  a2=arg[1]? arg[1][2] : 0;
+  a2=hg_arg1[2];
   a1=(a1*a2);
   a0=(a0-a1);
-  if (res[0]!=0) res[0][2]=a0;
+  if (hg_res0) hg_res0[2]=a0;
   return 0;
 }
 
@@ -914,6 +966,9 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_work_bytes(casadi_int 
 
 #include "cartesian3_peg.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -960,22 +1015,67 @@ CASADI_SYMBOL_EXPORT int cartesian3_peg_cole_control_safe_work_bytes(casadi_int 
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int cartesian3_peg_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t cartesian3_peg_bits;
+#else
+typedef uint64_t cartesian3_peg_bits;
+#endif
+typedef char cartesian3_peg_bits_match[sizeof(cartesian3_peg_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int cartesian3_peg_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below CARTESIAN3_PEG_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int cartesian3_peg_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < CARTESIAN3_PEG_TINY_INPUT;
-  return any;
+/* One entry of cartesian3_peg_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void cartesian3_peg_scan1(const unsigned char* b, cartesian3_peg_bits* hi, cartesian3_peg_bits* lo) {
+  cartesian3_peg_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (cartesian3_peg_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (cartesian3_peg_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for cartesian3_peg_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   CARTESIAN3_PEG_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < CARTESIAN3_PEG_TINY_INPUT, on the bits (docs/performance.md). */
+static int cartesian3_peg_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = CARTESIAN3_PEG_TINY_INPUT;
+  cartesian3_peg_bits m_inf, m_tiny, hi = 0, lo = (cartesian3_peg_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (cartesian3_peg_bits)(m_inf << 1);
+  m_tiny = (cartesian3_peg_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    cartesian3_peg_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    cartesian3_peg_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    cartesian3_peg_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    cartesian3_peg_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) cartesian3_peg_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (cartesian3_peg_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below CARTESIAN3_PEG_TINY_INPUT in magnitude set to 0. */
@@ -1060,11 +1160,17 @@ static void cartesian3_peg_dynamics_zero(cartesian3_peg_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_dynamics_in_dense[sizeof(cartesian3_peg_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_dynamics_out_dense[sizeof(cartesian3_peg_dynamics_out) == 55 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian3_peg_dynamics_out* out, cartesian3_peg_dynamics_workspace* work) {
+  int scan;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1079,7 +1185,7 @@ int cartesian3_peg_dynamics_eval(const cartesian3_peg_dynamics_in* in, cartesian
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (cartesian3_peg_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->M, 9) || !cartesian3_peg_finite(out->h, 3) || !cartesian3_peg_finite(out->g, 3) || !cartesian3_peg_finite(out->oMf, 16) || !cartesian3_peg_finite(out->J, 18) || !cartesian3_peg_finite(out->J_dot_q_dot, 6)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 55)) { cartesian3_peg_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -1119,11 +1225,17 @@ static void cartesian3_peg_surface_zero(cartesian3_peg_surface_out* out) {
   for (k = 0; k < 6; ++k) out->B[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_surface_in_dense[sizeof(cartesian3_peg_surface_in) == 2 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_surface_out_dense[sizeof(cartesian3_peg_surface_out) == 15 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_peg_surface_out* out, cartesian3_peg_surface_workspace* work) {
+  int scan;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->u, 1) || cartesian3_peg_tiny(in->u_dot, 1)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 2);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.u, 1);
     cartesian3_peg_flush(work->flushed.u_dot, 1);
@@ -1136,7 +1248,7 @@ int cartesian3_peg_surface_eval(const cartesian3_peg_surface_in* in, cartesian3_
   work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (cartesian3_peg_surface(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->phi, 3) || !cartesian3_peg_finite(out->J_r, 3) || !cartesian3_peg_finite(out->J_r_dot_u_dot, 3) || !cartesian3_peg_finite(out->B, 6)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 15)) { cartesian3_peg_surface_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return CARTESIAN3_PEG_STATUS_OK;
 }
 
@@ -1176,12 +1288,18 @@ static void cartesian3_peg_surface_coordinates_zero(cartesian3_peg_surface_coord
   for (k = 0; k < 1; ++k) out->residual[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_surface_coordinates_in_dense[sizeof(cartesian3_peg_surface_coordinates_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_surface_coordinates_out_dense[sizeof(cartesian3_peg_surface_coordinates_out) == 6 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordinates_in* in, cartesian3_peg_surface_coordinates_out* out, cartesian3_peg_surface_coordinates_workspace* work) {
+  int scan;
   int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1194,7 +1312,7 @@ int cartesian3_peg_surface_coordinates_eval(const cartesian3_peg_surface_coordin
   work->res[2] = out->X;
   work->res[3] = out->residual;
   if (cartesian3_peg_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
-  if (!cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->X, 3) || !cartesian3_peg_finite(out->residual, 1)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 6)) { cartesian3_peg_surface_coordinates_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;
   return status;
@@ -1237,12 +1355,18 @@ static void cartesian3_peg_surface_dynamics_zero(cartesian3_peg_surface_dynamics
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_surface_dynamics_in_dense[sizeof(cartesian3_peg_surface_dynamics_in) == 11 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_surface_dynamics_out_dense[sizeof(cartesian3_peg_surface_dynamics_out) == 10 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_in* in, cartesian3_peg_surface_dynamics_out* out, cartesian3_peg_surface_dynamics_workspace* work) {
+  int scan;
   int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u, 1) || !cartesian3_peg_finite(in->u_dot, 1) || !cartesian3_peg_finite(in->tau, 3)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3) || cartesian3_peg_tiny(in->u, 1) || cartesian3_peg_tiny(in->u_dot, 1) || cartesian3_peg_tiny(in->tau, 3)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 11);  /* every input, one pass */
+  if (scan < 0) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1263,7 +1387,7 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
   work->res[4] = out->pivot_ratio;
   if (cartesian3_peg_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!cartesian3_peg_finite(out->H, 3) || !cartesian3_peg_finite(out->N_cal, 3) || !cartesian3_peg_finite(out->u_ddot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->pivot_ratio, 1)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }
+  if (!cartesian3_peg_finite(out, 10)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
   return status;
@@ -1341,12 +1465,18 @@ static int cartesian3_peg_cole_control_refuse(const cartesian3_peg_cole_control_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char cartesian3_peg_cole_control_in_dense[sizeof(cartesian3_peg_cole_control_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char cartesian3_peg_cole_control_out_dense[sizeof(cartesian3_peg_cole_control_out) == 20 * sizeof(casadi_real) ? 1 : -1];
+
 int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, cartesian3_peg_cole_control_out* out, cartesian3_peg_cole_control_workspace* work) {
+  int scan;
   int status = CARTESIAN3_PEG_STATUS_OK;
   if (!out) return CARTESIAN3_PEG_STATUS_NULL_POINTER;
   if (!in || !work) { cartesian3_peg_cole_control_zero(out); return CARTESIAN3_PEG_STATUS_NULL_POINTER; }
-  if (!cartesian3_peg_finite(in->q, 3) || !cartesian3_peg_finite(in->q_dot, 3) || !cartesian3_peg_finite(in->u_d, 1) || !cartesian3_peg_finite(in->u_dot_d, 1) || !cartesian3_peg_finite(in->u_ddot_d, 1) || !cartesian3_peg_finite(in->lambda_d, 2) || !cartesian3_peg_finite(in->f_meas, 3) || !cartesian3_peg_finite(in->z, 2) || !cartesian3_peg_finite(in->k_p, 1) || !cartesian3_peg_finite(in->k_v, 1) || !cartesian3_peg_finite(in->k_f, 1) || !cartesian3_peg_finite(in->dt, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_INPUT);
-  if (cartesian3_peg_tiny(in->q, 3) || cartesian3_peg_tiny(in->q_dot, 3) || cartesian3_peg_tiny(in->u_d, 1) || cartesian3_peg_tiny(in->u_dot_d, 1) || cartesian3_peg_tiny(in->u_ddot_d, 1) || cartesian3_peg_tiny(in->lambda_d, 2) || cartesian3_peg_tiny(in->f_meas, 3) || cartesian3_peg_tiny(in->z, 2) || cartesian3_peg_tiny(in->k_p, 1) || cartesian3_peg_tiny(in->k_v, 1) || cartesian3_peg_tiny(in->k_f, 1) || cartesian3_peg_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = cartesian3_peg_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     cartesian3_peg_flush(work->flushed.q, 3);
     cartesian3_peg_flush(work->flushed.q_dot, 3);
@@ -1391,7 +1521,7 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   work->res[10] = out->pivot_ratio;
   if (cartesian3_peg_cole_control(work->arg, work->res, work->iw, work->w, 0)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!cartesian3_peg_finite(out->tau, 3) || !cartesian3_peg_finite(out->tau_unsaturated, 3) || !cartesian3_peg_finite(out->tau_safe, 3) || !cartesian3_peg_finite(out->u, 1) || !cartesian3_peg_finite(out->u_dot, 1) || !cartesian3_peg_finite(out->lambda, 2) || !cartesian3_peg_finite(out->e_r, 1) || !cartesian3_peg_finite(out->e_f, 2) || !cartesian3_peg_finite(out->z_next, 2) || !cartesian3_peg_finite(out->residual, 1) || !cartesian3_peg_finite(out->pivot_ratio, 1)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);
+  if (!cartesian3_peg_finite(out, 20)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;

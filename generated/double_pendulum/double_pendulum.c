@@ -114,7 +114,18 @@ static const casadi_int casadi_s4[3] = {6, 1, 1};
 static const casadi_int casadi_s5[3] = {2, 20, 1};
 
 /* double_pendulum_dynamics:(q[2],q_dot[2])->(M[2x2],h[2],g[2],oMf[4x4],J[6x2],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[2] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22;
@@ -122,7 +133,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=4.5578562750719998e-03;
   a02=-1.0000000000000001e-01;
   a03=6.4385329799999996e-11;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=sin(a04);
   a06=(a03*a05);
   a07=3.3530494399999999e-02;
@@ -137,17 +148,17 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=-3.3238000000000009e-03;
   a02=(a02-a08);
   a00=(a00+a02);
-  if (res[0]!=0) res[0][0]=a00;
+  if (hg_res0) hg_res0[0]=a00;
   a00=-3.3530494399999999e-02;
   a00=(a00*a04);
   a00=(a00-a06);
   a00=(a09*a00);
   a00=(a01-a00);
-  if (res[0]!=0) res[0][1]=a00;
-  if (res[0]!=0) res[0][2]=a00;
-  if (res[0]!=0) res[0][3]=a01;
+  if (hg_res0) hg_res0[1]=a00;
+  if (hg_res0) hg_res0[2]=a00;
+  if (hg_res0) hg_res0[3]=a01;
   a01=5.6915273546099971e-06;
-  a00=arg[0]? arg[0][0] : 0;
+  a00=hg_arg0[0];
   a06=cos(a00);
   a01=(a01*a06);
   a02=9.4335749571599972e-02;
@@ -160,10 +171,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02*a00);
   a11=(a05*a02);
   a10=(a10-a11);
-  a11=arg[1]? arg[1][0] : 0;
+  a11=hg_arg1[0];
   a12=(a09*a11);
   a13=(a04*a12);
-  a14=arg[1]? arg[1][1] : 0;
+  a14=hg_arg1[1];
   a15=(a13*a14);
   a16=(a10+a15);
   a17=(a03*a16);
@@ -199,8 +210,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a09*a18);
   a18=(a17-a18);
   a18=(a01+a18);
-  if (res[1]!=0) res[1][0]=a18;
-  if (res[1]!=0) res[1][1]=a17;
+  if (hg_res1) hg_res1[0]=a18;
+  if (hg_res1) hg_res1[1]=a17;
   a03=(a03*a10);
   a07=(a07*a02);
   a03=(a03-a07);
@@ -212,54 +223,54 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a09*a02);
   a02=(a03-a02);
   a01=(a01+a02);
-  if (res[2]!=0) res[2][0]=a01;
-  if (res[2]!=0) res[2][1]=a03;
+  if (hg_res2) hg_res2[0]=a01;
+  if (hg_res2) hg_res2[1]=a03;
   a03=1.;
-  if (res[3]!=0) res[3][0]=a03;
+  if (hg_res3) hg_res3[0]=a03;
   a01=0.;
-  if (res[3]!=0) res[3][1]=a01;
-  if (res[3]!=0) res[3][2]=a01;
-  if (res[3]!=0) res[3][3]=a01;
-  if (res[3]!=0) res[3][4]=a01;
+  if (hg_res3) hg_res3[1]=a01;
+  if (hg_res3) hg_res3[2]=a01;
+  if (hg_res3) hg_res3[3]=a01;
+  if (hg_res3) hg_res3[4]=a01;
   a02=(a06*a04);
   a19=(a00*a05);
   a02=(a02-a19);
-  if (res[3]!=0) res[3][5]=a02;
+  if (hg_res3) hg_res3[5]=a02;
   a04=(a00*a04);
   a05=(a06*a05);
   a19=(a04+a05);
-  if (res[3]!=0) res[3][6]=a19;
-  if (res[3]!=0) res[3][7]=a01;
-  if (res[3]!=0) res[3][8]=a01;
+  if (hg_res3) hg_res3[6]=a19;
+  if (hg_res3) hg_res3[7]=a01;
+  if (hg_res3) hg_res3[8]=a01;
   a05=(a05+a04);
   a04=(-a05);
-  if (res[3]!=0) res[3][9]=a04;
-  if (res[3]!=0) res[3][10]=a02;
-  if (res[3]!=0) res[3][11]=a01;
+  if (hg_res3) hg_res3[9]=a04;
+  if (hg_res3) hg_res3[10]=a02;
+  if (hg_res3) hg_res3[11]=a01;
   a04=2.9087200000000001e-02;
-  if (res[3]!=0) res[3][12]=a04;
+  if (hg_res3) hg_res3[12]=a04;
   a00=(a09*a00);
   a00=(-a00);
-  if (res[3]!=0) res[3][13]=a00;
+  if (hg_res3) hg_res3[13]=a00;
   a04=3.5000000000000003e-02;
   a09=(a09*a06);
   a04=(a04+a09);
-  if (res[3]!=0) res[3][14]=a04;
-  if (res[3]!=0) res[3][15]=a03;
-  if (res[4]!=0) res[4][0]=a01;
+  if (hg_res3) hg_res3[14]=a04;
+  if (hg_res3) hg_res3[15]=a03;
+  if (hg_res4) hg_res4[0]=a01;
   a09=(-a09);
-  if (res[4]!=0) res[4][1]=a09;
-  if (res[4]!=0) res[4][2]=a00;
-  if (res[4]!=0) res[4][3]=a03;
-  if (res[4]!=0) res[4][4]=a01;
-  if (res[4]!=0) res[4][5]=a01;
-  if (res[4]!=0) res[4][6]=a01;
-  if (res[4]!=0) res[4][7]=a01;
-  if (res[4]!=0) res[4][8]=a01;
-  if (res[4]!=0) res[4][9]=a03;
-  if (res[4]!=0) res[4][10]=a01;
-  if (res[4]!=0) res[4][11]=a01;
-  if (res[5]!=0) res[5][0]=a01;
+  if (hg_res4) hg_res4[1]=a09;
+  if (hg_res4) hg_res4[2]=a00;
+  if (hg_res4) hg_res4[3]=a03;
+  if (hg_res4) hg_res4[4]=a01;
+  if (hg_res4) hg_res4[5]=a01;
+  if (hg_res4) hg_res4[6]=a01;
+  if (hg_res4) hg_res4[7]=a01;
+  if (hg_res4) hg_res4[8]=a01;
+  if (hg_res4) hg_res4[9]=a03;
+  if (hg_res4) hg_res4[10]=a01;
+  if (hg_res4) hg_res4[11]=a01;
+  if (hg_res5) hg_res5[0]=a01;
   a12=(a11*a12);
   a08=(a08-a12);
   a12=(a02*a08);
@@ -267,14 +278,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15-a11);
   a05=(a05*a15);
   a12=(a12-a05);
-  if (res[5]!=0) res[5][1]=a12;
+  if (hg_res5) hg_res5[1]=a12;
   a19=(a19*a08);
   a02=(a02*a15);
   a19=(a19+a02);
-  if (res[5]!=0) res[5][2]=a19;
-  if (res[5]!=0) res[5][3]=a01;
-  if (res[5]!=0) res[5][4]=a01;
-  if (res[5]!=0) res[5][5]=a01;
+  if (hg_res5) hg_res5[2]=a19;
+  if (hg_res5) hg_res5[3]=a01;
+  if (hg_res5) hg_res5[4]=a01;
+  if (hg_res5) hg_res5[5]=a01;
   return 0;
 }
 
@@ -364,11 +375,15 @@ CASADI_SYMBOL_EXPORT int double_pendulum_dynamics_work_bytes(casadi_int *sz_arg,
 
 /* double_pendulum_inverse_dynamics:(q[2],q_dot[2],q_ddot[2])->(tau[2]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16;
   a00=5.6915273546099971e-06;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a00=(a00*a02);
   a03=9.4335749571599972e-02;
@@ -376,11 +391,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a01);
   a00=(a00-a03);
   a03=7.5457163363286839e-04;
-  a04=arg[2]? arg[2][0] : 0;
+  a04=hg_arg2[0];
   a03=(a03*a04);
   a00=(a00+a03);
   a03=6.4385329799999996e-11;
-  a05=arg[0]? arg[0][1] : 0;
+  a05=hg_arg0[1];
   a06=cos(a05);
   a07=9.8100000000000005e+00;
   a02=(a07*a02);
@@ -392,10 +407,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07-a09);
   a09=(a05*a07);
   a08=(a08-a09);
-  a09=arg[1]? arg[1][0] : 0;
+  a09=hg_arg1[0];
   a10=(a01*a09);
   a11=(a06*a10);
-  a12=arg[1]? arg[1][1] : 0;
+  a12=hg_arg1[1];
   a13=(a11*a12);
   a08=(a08+a13);
   a13=(a03*a08);
@@ -409,7 +424,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a14*a07);
   a13=(a13-a02);
   a02=4.5578562750719998e-03;
-  a15=arg[2]? arg[2][1] : 0;
+  a15=hg_arg2[1];
   a04=(a04+a15);
   a02=(a02*a04);
   a13=(a13+a02);
@@ -441,8 +456,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01*a06);
   a01=(a13-a01);
   a00=(a00+a01);
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a13;
+  if (hg_res0) hg_res0[0]=a00;
+  if (hg_res0) hg_res0[1]=a13;
   return 0;
 }
 
@@ -524,13 +539,17 @@ CASADI_SYMBOL_EXPORT int double_pendulum_inverse_dynamics_work_bytes(casadi_int 
 
 /* double_pendulum_coriolis:(q[2],q_dot[2])->(C[2x2],M_dot[2x2]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   a00=-1.0000000000000001e-01;
   a01=6.4385329799999996e-11;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=hg_arg0[1];
   a03=cos(a02);
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a05=(a03*a04);
   a05=(a01*a05);
   a06=3.3530494399999999e-02;
@@ -545,7 +564,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=2.;
   a11=(a09/a08);
   a11=(-a11);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=-3.3530494399999999e-02;
   a07=(a11*a07);
   a07=(a07+a05);
@@ -555,7 +574,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11+a01);
   a11=(a10*a11);
   a04=(a04*a11);
-  a11=arg[1]? arg[1][0] : 0;
+  a11=hg_arg1[0];
   a06=(a06*a02);
   a01=(a01-a06);
   a00=(a00*a01);
@@ -565,19 +584,19 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04-a11);
   a11=(a07-a04);
   a11=(a11/a08);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a07=(a07+a04);
   a07=(a07/a08);
-  if (res[0]!=0) res[0][2]=a07;
+  if (hg_res0) hg_res0[2]=a07;
   a08=0.;
-  if (res[0]!=0) res[0][3]=a08;
+  if (hg_res0) hg_res0[3]=a08;
   a09=(-a09);
-  if (res[1]!=0) res[1][0]=a09;
+  if (hg_res1) hg_res1[0]=a09;
   a09=(a11+a07);
-  if (res[1]!=0) res[1][1]=a09;
+  if (hg_res1) hg_res1[1]=a09;
   a07=(a07+a11);
-  if (res[1]!=0) res[1][2]=a07;
-  if (res[1]!=0) res[1][3]=a08;
+  if (hg_res1) hg_res1[2]=a07;
+  if (hg_res1) hg_res1[3]=a08;
   return 0;
 }
 
@@ -659,39 +678,43 @@ CASADI_SYMBOL_EXPORT int double_pendulum_coriolis_work_bytes(casadi_int *sz_arg,
 
 /* double_pendulum_regressor:(q[2],q_dot[2],q_ddot[2])->(Y[2x20]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12;
   a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a00;
-  if (res[0]!=0) res[0][2]=a00;
-  if (res[0]!=0) res[0][3]=a00;
+  if (hg_res0) hg_res0[0]=a00;
+  if (hg_res0) hg_res0[1]=a00;
+  if (hg_res0) hg_res0[2]=a00;
+  if (hg_res0) hg_res0[3]=a00;
   a01=9.8100000000000005e+00;
-  a02=arg[0]? arg[0][0] : 0;
+  a02=hg_arg0[0];
   a03=cos(a02);
   a03=(a01*a03);
-  if (res[0]!=0) res[0][4]=a03;
-  if (res[0]!=0) res[0][5]=a00;
+  if (hg_res0) hg_res0[4]=a03;
+  if (hg_res0) hg_res0[5]=a00;
   a02=sin(a02);
   a01=(a01*a02);
   a02=(-a01);
-  if (res[0]!=0) res[0][6]=a02;
-  if (res[0]!=0) res[0][7]=a00;
-  a02=arg[2]? arg[2][0] : 0;
-  if (res[0]!=0) res[0][8]=a02;
-  if (res[0]!=0) res[0][9]=a00;
-  if (res[0]!=0) res[0][10]=a00;
-  if (res[0]!=0) res[0][11]=a00;
-  if (res[0]!=0) res[0][12]=a00;
-  if (res[0]!=0) res[0][13]=a00;
-  if (res[0]!=0) res[0][14]=a00;
-  if (res[0]!=0) res[0][15]=a00;
-  if (res[0]!=0) res[0][16]=a00;
-  if (res[0]!=0) res[0][17]=a00;
-  if (res[0]!=0) res[0][18]=a00;
-  if (res[0]!=0) res[0][19]=a00;
-  a04=arg[0]? arg[0][1] : 0;
+  if (hg_res0) hg_res0[6]=a02;
+  if (hg_res0) hg_res0[7]=a00;
+  a02=hg_arg2[0];
+  if (hg_res0) hg_res0[8]=a02;
+  if (hg_res0) hg_res0[9]=a00;
+  if (hg_res0) hg_res0[10]=a00;
+  if (hg_res0) hg_res0[11]=a00;
+  if (hg_res0) hg_res0[12]=a00;
+  if (hg_res0) hg_res0[13]=a00;
+  if (hg_res0) hg_res0[14]=a00;
+  if (hg_res0) hg_res0[15]=a00;
+  if (hg_res0) hg_res0[16]=a00;
+  if (hg_res0) hg_res0[17]=a00;
+  if (hg_res0) hg_res0[18]=a00;
+  if (hg_res0) hg_res0[19]=a00;
+  a04=hg_arg0[1];
   a05=cos(a04);
   a06=(a05*a03);
   a04=sin(a04);
@@ -700,10 +723,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01-a08);
   a08=(a04*a01);
   a06=(a06-a08);
-  a08=arg[1]? arg[1][0] : 0;
+  a08=hg_arg1[0];
   a09=(a07*a08);
   a10=(a05*a09);
-  a11=arg[1]? arg[1][1] : 0;
+  a11=hg_arg1[1];
   a12=(a10*a11);
   a06=(a06+a12);
   a07=(a07*a04);
@@ -727,40 +750,40 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a04-a05);
   a03=(a10*a05);
   a12=(a12+a03);
-  if (res[0]!=0) res[0][20]=a12;
-  if (res[0]!=0) res[0][21]=a00;
-  if (res[0]!=0) res[0][22]=a00;
-  if (res[0]!=0) res[0][23]=a00;
-  a12=arg[2]? arg[2][1] : 0;
+  if (hg_res0) hg_res0[20]=a12;
+  if (hg_res0) hg_res0[21]=a00;
+  if (hg_res0) hg_res0[22]=a00;
+  if (hg_res0) hg_res0[23]=a00;
+  a12=hg_arg2[1];
   a02=(a02+a12);
   a07=(a02*a07);
   a11=(a08*a11);
   a07=(a07-a11);
   a07=(a07+a06);
-  if (res[0]!=0) res[0][24]=a07;
+  if (hg_res0) hg_res0[24]=a07;
   a10=(a08*a10);
   a06=(a06-a10);
-  if (res[0]!=0) res[0][25]=a06;
+  if (hg_res0) hg_res0[25]=a06;
   a05=(a08*a05);
   a09=(a02*a09);
   a05=(a05-a09);
   a05=(a05-a01);
-  if (res[0]!=0) res[0][26]=a05;
+  if (hg_res0) hg_res0[26]=a05;
   a08=(a08*a04);
   a08=(a08-a01);
-  if (res[0]!=0) res[0][27]=a08;
-  if (res[0]!=0) res[0][28]=a02;
-  if (res[0]!=0) res[0][29]=a02;
-  if (res[0]!=0) res[0][30]=a00;
-  if (res[0]!=0) res[0][31]=a00;
-  if (res[0]!=0) res[0][32]=a00;
-  if (res[0]!=0) res[0][33]=a00;
-  if (res[0]!=0) res[0][34]=a00;
-  if (res[0]!=0) res[0][35]=a00;
-  if (res[0]!=0) res[0][36]=a00;
-  if (res[0]!=0) res[0][37]=a00;
-  if (res[0]!=0) res[0][38]=a00;
-  if (res[0]!=0) res[0][39]=a00;
+  if (hg_res0) hg_res0[27]=a08;
+  if (hg_res0) hg_res0[28]=a02;
+  if (hg_res0) hg_res0[29]=a02;
+  if (hg_res0) hg_res0[30]=a00;
+  if (hg_res0) hg_res0[31]=a00;
+  if (hg_res0) hg_res0[32]=a00;
+  if (hg_res0) hg_res0[33]=a00;
+  if (hg_res0) hg_res0[34]=a00;
+  if (hg_res0) hg_res0[35]=a00;
+  if (hg_res0) hg_res0[36]=a00;
+  if (hg_res0) hg_res0[37]=a00;
+  if (hg_res0) hg_res0[38]=a00;
+  if (hg_res0) hg_res0[39]=a00;
   return 0;
 }
 
@@ -847,6 +870,9 @@ CASADI_SYMBOL_EXPORT int double_pendulum_regressor_work_bytes(casadi_int *sz_arg
 
 #include "double_pendulum.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -893,22 +919,67 @@ CASADI_SYMBOL_EXPORT int double_pendulum_regressor_work_bytes(casadi_int *sz_arg
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int double_pendulum_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t double_pendulum_bits;
+#else
+typedef uint64_t double_pendulum_bits;
+#endif
+typedef char double_pendulum_bits_match[sizeof(double_pendulum_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int double_pendulum_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below DOUBLE_PENDULUM_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int double_pendulum_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < DOUBLE_PENDULUM_TINY_INPUT;
-  return any;
+/* One entry of double_pendulum_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void double_pendulum_scan1(const unsigned char* b, double_pendulum_bits* hi, double_pendulum_bits* lo) {
+  double_pendulum_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (double_pendulum_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (double_pendulum_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for double_pendulum_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   DOUBLE_PENDULUM_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < DOUBLE_PENDULUM_TINY_INPUT, on the bits (docs/performance.md). */
+static int double_pendulum_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = DOUBLE_PENDULUM_TINY_INPUT;
+  double_pendulum_bits m_inf, m_tiny, hi = 0, lo = (double_pendulum_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (double_pendulum_bits)(m_inf << 1);
+  m_tiny = (double_pendulum_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    double_pendulum_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    double_pendulum_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    double_pendulum_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    double_pendulum_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) double_pendulum_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (double_pendulum_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below DOUBLE_PENDULUM_TINY_INPUT in magnitude set to 0. */
@@ -964,11 +1035,17 @@ static void double_pendulum_dynamics_zero(double_pendulum_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_dynamics_in_dense[sizeof(double_pendulum_dynamics_in) == 4 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_dynamics_out_dense[sizeof(double_pendulum_dynamics_out) == 42 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_pendulum_dynamics_out* out, double_pendulum_dynamics_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 4);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -983,7 +1060,7 @@ int double_pendulum_dynamics_eval(const double_pendulum_dynamics_in* in, double_
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (double_pendulum_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->M, 4) || !double_pendulum_finite(out->h, 2) || !double_pendulum_finite(out->g, 2) || !double_pendulum_finite(out->oMf, 16) || !double_pendulum_finite(out->J, 12) || !double_pendulum_finite(out->J_dot_q_dot, 6)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 42)) { double_pendulum_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -1020,11 +1097,17 @@ static void double_pendulum_inverse_dynamics_zero(double_pendulum_inverse_dynami
   for (k = 0; k < 2; ++k) out->tau[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_inverse_dynamics_in_dense[sizeof(double_pendulum_inverse_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_inverse_dynamics_out_dense[sizeof(double_pendulum_inverse_dynamics_out) == 2 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics_in* in, double_pendulum_inverse_dynamics_out* out, double_pendulum_inverse_dynamics_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2) || double_pendulum_tiny(in->q_ddot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -1036,7 +1119,7 @@ int double_pendulum_inverse_dynamics_eval(const double_pendulum_inverse_dynamics
   work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (double_pendulum_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->tau, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 2)) { double_pendulum_inverse_dynamics_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -1074,11 +1157,17 @@ static void double_pendulum_coriolis_zero(double_pendulum_coriolis_out* out) {
   for (k = 0; k < 4; ++k) out->M_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_coriolis_in_dense[sizeof(double_pendulum_coriolis_in) == 4 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_coriolis_out_dense[sizeof(double_pendulum_coriolis_out) == 8 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_pendulum_coriolis_out* out, double_pendulum_coriolis_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 4);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -1089,7 +1178,7 @@ int double_pendulum_coriolis_eval(const double_pendulum_coriolis_in* in, double_
   work->res[0] = out->C;
   work->res[1] = out->M_dot;
   if (double_pendulum_coriolis(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->C, 4) || !double_pendulum_finite(out->M_dot, 4)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 8)) { double_pendulum_coriolis_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 
@@ -1126,11 +1215,17 @@ static void double_pendulum_regressor_zero(double_pendulum_regressor_out* out) {
   for (k = 0; k < 40; ++k) out->Y[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char double_pendulum_regressor_in_dense[sizeof(double_pendulum_regressor_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char double_pendulum_regressor_out_dense[sizeof(double_pendulum_regressor_out) == 40 * sizeof(casadi_real) ? 1 : -1];
+
 int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, double_pendulum_regressor_out* out, double_pendulum_regressor_workspace* work) {
+  int scan;
   if (!out) return DOUBLE_PENDULUM_STATUS_NULL_POINTER;
   if (!in || !work) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NULL_POINTER; }
-  if (!double_pendulum_finite(in->q, 2) || !double_pendulum_finite(in->q_dot, 2) || !double_pendulum_finite(in->q_ddot, 2)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
-  if (double_pendulum_tiny(in->q, 2) || double_pendulum_tiny(in->q_dot, 2) || double_pendulum_tiny(in->q_ddot, 2)) {  /* read as 0 */
+  scan = double_pendulum_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     double_pendulum_flush(work->flushed.q, 2);
     double_pendulum_flush(work->flushed.q_dot, 2);
@@ -1142,7 +1237,7 @@ int double_pendulum_regressor_eval(const double_pendulum_regressor_in* in, doubl
   work->arg[2] = in->q_ddot;
   work->res[0] = out->Y;
   if (double_pendulum_regressor(work->arg, work->res, work->iw, work->w, 0)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_EVAL_FAILED; }
-  if (!double_pendulum_finite(out->Y, 40)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }
+  if (!double_pendulum_finite(out, 40)) { double_pendulum_regressor_zero(out); return DOUBLE_PENDULUM_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return DOUBLE_PENDULUM_STATUS_OK;
 }
 

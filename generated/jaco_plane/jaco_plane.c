@@ -148,7 +148,18 @@ static const casadi_int casadi_s4[3] = {6, 3, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
 /* jaco_plane_dynamics:(q[9],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -169,14 +180,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=4.8966386501092529e-12;
   a002=5.2718035490999987e-02;
   a003=2.0682310711021444e-13;
-  a004=arg[0]? arg[0][3] : 0;
+  a004=hg_arg0[3];
   a005=cos(a004);
   a006=(a003*a005);
   a007=5.9074477670799999e-03;
-  a008=arg[0]? arg[0][5] : 0;
+  a008=hg_arg0[5];
   a009=1.7919207358628258e-03;
   a010=-2.0682310711021442e-13;
-  a011=arg[0]? arg[0][6] : 0;
+  a011=hg_arg0[6];
   a012=cos(a011);
   a013=(a010*a012);
   a014=-4.8965276278067904e-12;
@@ -185,10 +196,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=(a013+a015);
   a015=1.5805219734713843e-03;
   a016=4.7051470016031818e-03;
-  a017=arg[0]? arg[0][8] : 0;
+  a017=hg_arg0[8];
   a018=(a016*a017);
   a019=6.9798945337190728e-16;
-  a020=arg[0]? arg[0][7] : 0;
+  a020=hg_arg0[7];
   a021=(a019*a020);
   a018=(a018-a021);
   a022=5.6059515512274163e-33;
@@ -357,7 +368,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a021-a060);
   a021=(a009+a021);
   a061=(a008*a021);
-  a062=arg[0]? arg[0][4] : 0;
+  a062=hg_arg0[4];
   a063=(a011*a041);
   a064=(a012*a022);
   a063=(a063-a064);
@@ -645,7 +656,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a063-a097);
   a063=(a002+a063);
   a098=(a001*a063);
-  a099=arg[0]? arg[0][2] : 0;
+  a099=hg_arg0[2];
   a100=sin(a099);
   a101=(a004*a090);
   a102=(a005*a054);
@@ -779,13 +790,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=-9.2730879999999999e-06;
   a064=(a064-a090);
   a000=(a000+a064);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a089=(a099*a089);
   a108=(a100*a108);
   a089=(a089+a108);
   a089=(a041*a089);
   a098=(a098-a089);
-  if (res[0]!=0) res[0][1]=a098;
+  if (hg_res0) hg_res0[1]=a098;
   a023=(a023+a087);
   a087=(a096*a023);
   a084=(a084-a087);
@@ -807,7 +818,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a107-a073);
   a107=(a041*a107);
   a087=(a087-a107);
-  if (res[0]!=0) res[0][2]=a087;
+  if (hg_res0) hg_res0[2]=a087;
   a107=(a086*a093);
   a071=(a074*a071);
   a018=(a072*a018);
@@ -860,7 +871,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081+a023);
   a081=(a041*a081);
   a018=(a018-a081);
-  if (res[0]!=0) res[0][3]=a018;
+  if (hg_res0) hg_res0[3]=a018;
   a047=(a047+a036);
   a036=(a030*a047);
   a025=(a025+a036);
@@ -945,7 +956,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a047);
   a044=(a041*a044);
   a025=(a025-a044);
-  if (res[0]!=0) res[0][4]=a025;
+  if (hg_res0) hg_res0[4]=a025;
   a044=-1.0375000000000559e-05;
   a047=(a044*a020);
   a028=(a028-a047);
@@ -1062,53 +1073,53 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a036+a080);
   a036=(a041*a036);
   a047=(a047-a036);
-  if (res[0]!=0) res[0][5]=a047;
-  if (res[0]!=0) res[0][6]=a098;
-  if (res[0]!=0) res[0][7]=a063;
-  if (res[0]!=0) res[0][8]=a084;
-  if (res[0]!=0) res[0][9]=a107;
-  if (res[0]!=0) res[0][10]=a033;
-  if (res[0]!=0) res[0][11]=a045;
-  if (res[0]!=0) res[0][12]=a087;
-  if (res[0]!=0) res[0][13]=a084;
-  if (res[0]!=0) res[0][14]=a091;
-  if (res[0]!=0) res[0][15]=a069;
-  if (res[0]!=0) res[0][16]=a049;
-  if (res[0]!=0) res[0][17]=a056;
-  if (res[0]!=0) res[0][18]=a018;
-  if (res[0]!=0) res[0][19]=a107;
-  if (res[0]!=0) res[0][20]=a069;
-  if (res[0]!=0) res[0][21]=a022;
-  if (res[0]!=0) res[0][22]=a057;
-  if (res[0]!=0) res[0][23]=a028;
-  if (res[0]!=0) res[0][24]=a025;
-  if (res[0]!=0) res[0][25]=a033;
-  if (res[0]!=0) res[0][26]=a049;
-  if (res[0]!=0) res[0][27]=a057;
-  if (res[0]!=0) res[0][28]=a039;
-  if (res[0]!=0) res[0][29]=a048;
-  if (res[0]!=0) res[0][30]=a047;
-  if (res[0]!=0) res[0][31]=a045;
-  if (res[0]!=0) res[0][32]=a056;
-  if (res[0]!=0) res[0][33]=a028;
-  if (res[0]!=0) res[0][34]=a048;
+  if (hg_res0) hg_res0[5]=a047;
+  if (hg_res0) hg_res0[6]=a098;
+  if (hg_res0) hg_res0[7]=a063;
+  if (hg_res0) hg_res0[8]=a084;
+  if (hg_res0) hg_res0[9]=a107;
+  if (hg_res0) hg_res0[10]=a033;
+  if (hg_res0) hg_res0[11]=a045;
+  if (hg_res0) hg_res0[12]=a087;
+  if (hg_res0) hg_res0[13]=a084;
+  if (hg_res0) hg_res0[14]=a091;
+  if (hg_res0) hg_res0[15]=a069;
+  if (hg_res0) hg_res0[16]=a049;
+  if (hg_res0) hg_res0[17]=a056;
+  if (hg_res0) hg_res0[18]=a018;
+  if (hg_res0) hg_res0[19]=a107;
+  if (hg_res0) hg_res0[20]=a069;
+  if (hg_res0) hg_res0[21]=a022;
+  if (hg_res0) hg_res0[22]=a057;
+  if (hg_res0) hg_res0[23]=a028;
+  if (hg_res0) hg_res0[24]=a025;
+  if (hg_res0) hg_res0[25]=a033;
+  if (hg_res0) hg_res0[26]=a049;
+  if (hg_res0) hg_res0[27]=a057;
+  if (hg_res0) hg_res0[28]=a039;
+  if (hg_res0) hg_res0[29]=a048;
+  if (hg_res0) hg_res0[30]=a047;
+  if (hg_res0) hg_res0[31]=a045;
+  if (hg_res0) hg_res0[32]=a056;
+  if (hg_res0) hg_res0[33]=a028;
+  if (hg_res0) hg_res0[34]=a048;
   a048=7.7764436417231630e-04;
-  if (res[0]!=0) res[0][35]=a048;
+  if (hg_res0) hg_res0[35]=a048;
   a028=2.0289346807512036e-12;
-  a056=arg[0]? arg[0][0] : 0;
+  a056=hg_arg0[0];
   a045=(a028*a056);
   a047=(a099*a045);
-  a039=arg[0]? arg[0][1] : 0;
+  a039=hg_arg0[1];
   a028=(a028*a039);
   a057=(a083*a028);
   a047=(a047+a057);
   a057=-9.8100000000000005e+00;
   a049=(a057*a100);
   a047=(a047+a049);
-  a049=arg[1]? arg[1][0] : 0;
+  a049=hg_arg1[0];
   a033=(a041*a049);
   a025=(a100*a033);
-  a022=arg[1]? arg[1][1] : 0;
+  a022=hg_arg1[1];
   a069=(a025*a022);
   a107=(a047+a069);
   a018=(a037*a107);
@@ -1157,7 +1168,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a059+a043);
   a043=(a088*a080);
   a059=(a059+a043);
-  a043=arg[1]? arg[1][2] : 0;
+  a043=hg_arg1[2];
   a071=(a059*a043);
   a066=(a066-a071);
   a071=(a007*a066);
@@ -1278,7 +1289,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a117=(a082+a117);
   a118=(a062*a117);
   a115=(a115-a118);
-  a118=arg[1]? arg[1][3] : 0;
+  a118=hg_arg1[3];
   a119=(a115*a118);
   a079=(a079+a119);
   a120=(a076*a079);
@@ -1391,7 +1402,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a139-a141);
   a141=(a011*a127);
   a139=(a139+a141);
-  a141=arg[1]? arg[1][4] : 0;
+  a141=hg_arg1[4];
   a142=(a139*a141);
   a095=(a095-a142);
   a143=(a058*a095);
@@ -1483,7 +1494,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a140+a160);
   a161=(a020*a160);
   a159=(a159-a161);
-  a161=arg[1]? arg[1][5] : 0;
+  a161=hg_arg1[5];
   a162=(a159*a161);
   a151=(a151+a162);
   a163=(a147*a151);
@@ -2050,12 +2061,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=-3.0340689215953487e-15;
   a057=(a057*a056);
   a172=(a172-a057);
-  if (res[1]!=0) res[1][0]=a172;
-  if (res[1]!=0) res[1][1]=a018;
-  if (res[1]!=0) res[1][2]=a085;
-  if (res[1]!=0) res[1][3]=a067;
-  if (res[1]!=0) res[1][4]=a053;
-  if (res[1]!=0) res[1][5]=a173;
+  if (hg_res1) hg_res1[0]=a172;
+  if (hg_res1) hg_res1[1]=a018;
+  if (hg_res1) hg_res1[2]=a085;
+  if (hg_res1) hg_res1[3]=a067;
+  if (hg_res1) hg_res1[4]=a053;
+  if (hg_res1) hg_res1[5]=a173;
   a037=(a037*a047);
   a173=(a005*a045);
   a053=(a004*a047);
@@ -2316,12 +2327,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a041*a045);
   a105=(a105-a045);
   a105=(a105-a057);
-  if (res[2]!=0) res[2][0]=a105;
-  if (res[2]!=0) res[2][1]=a037;
-  if (res[2]!=0) res[2][2]=a172;
-  if (res[2]!=0) res[2][3]=a104;
-  if (res[2]!=0) res[2][4]=a081;
-  if (res[2]!=0) res[2][5]=a031;
+  if (hg_res2) hg_res2[0]=a105;
+  if (hg_res2) hg_res2[1]=a037;
+  if (hg_res2) hg_res2[2]=a172;
+  if (hg_res2) hg_res2[3]=a104;
+  if (hg_res2) hg_res2[4]=a081;
+  if (hg_res2) hg_res2[5]=a031;
   a031=-4.8966386501092529e-12;
   a081=(a031*a056);
   a081=(a081-a039);
@@ -2386,7 +2397,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a001*a057);
   a047=(a047+a067);
   a085=(a085-a047);
-  if (res[3]!=0) res[3][0]=a085;
+  if (hg_res3) hg_res3[0]=a085;
   a067=(a001*a056);
   a067=(a039+a067);
   a173=(a067*a083);
@@ -2455,7 +2466,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a001*a126);
   a107=(a107+a050);
   a091=(a091-a107);
-  if (res[3]!=0) res[3][1]=a091;
+  if (hg_res3) hg_res3[1]=a091;
   a050=(a003*a056);
   a098=(a050*a099);
   a003=(a003*a039);
@@ -2521,9 +2532,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a001*a031);
   a018=(a018+a087);
   a054=(a054-a018);
-  if (res[3]!=0) res[3][2]=a054;
+  if (hg_res3) hg_res3[2]=a054;
   a087=0.;
-  if (res[3]!=0) res[3][3]=a087;
+  if (hg_res3) hg_res3[3]=a087;
   a075=(a010*a044);
   a023=(a023*a017);
   a058=(a084*a040);
@@ -2531,7 +2542,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a057*a020);
   a023=(a023-a058);
   a075=(a075-a023);
-  if (res[3]!=0) res[3][4]=a075;
+  if (hg_res3) hg_res3[4]=a075;
   a058=(a010*a117);
   a060=(a060*a017);
   a076=(a000*a040);
@@ -2539,7 +2550,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a076=(a126*a020);
   a060=(a060-a076);
   a058=(a058-a060);
-  if (res[3]!=0) res[3][5]=a058;
+  if (hg_res3) hg_res3[5]=a058;
   a076=(a010*a100);
   a053=(a053*a017);
   a175=(a056*a040);
@@ -2547,24 +2558,24 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a031*a020);
   a053=(a053-a175);
   a076=(a076-a053);
-  if (res[3]!=0) res[3][6]=a076;
-  if (res[3]!=0) res[3][7]=a087;
+  if (hg_res3) hg_res3[6]=a076;
+  if (hg_res3) hg_res3[7]=a087;
   a023=(a026*a023);
   a023=(a023-a044);
   a044=(a014*a047);
   a023=(a023+a044);
-  if (res[3]!=0) res[3][8]=a023;
+  if (hg_res3) hg_res3[8]=a023;
   a060=(a026*a060);
   a060=(a060-a117);
   a117=(a014*a107);
   a060=(a060+a117);
-  if (res[3]!=0) res[3][9]=a060;
+  if (hg_res3) hg_res3[9]=a060;
   a053=(a026*a053);
   a053=(a053-a100);
   a100=(a014*a018);
   a053=(a053+a100);
-  if (res[3]!=0) res[3][10]=a053;
-  if (res[3]!=0) res[3][11]=a087;
+  if (hg_res3) hg_res3[10]=a053;
+  if (hg_res3) hg_res3[11]=a087;
   a104=(a096*a104);
   a172=(a041*a172);
   a104=(a104-a172);
@@ -2579,7 +2590,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a117=-1.6000000000000000e-01;
   a044=(a117*a047);
   a084=(a084+a044);
-  if (res[3]!=0) res[3][12]=a084;
+  if (hg_res3) hg_res3[12]=a084;
   a041=(a041*a067);
   a067=2.4560243969337963e-14;
   a041=(a041+a067);
@@ -2595,7 +2606,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a067+a000);
   a175=(a117*a107);
   a000=(a000+a175);
-  if (res[3]!=0) res[3][13]=a000;
+  if (hg_res3) hg_res3[13]=a000;
   a080=1.5675000000000000e-01;
   a028=1.1874999999999999e-01;
   a034=3.3091697137634314e-16;
@@ -2614,111 +2625,111 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a030+a035);
   a056=(a117*a018);
   a035=(a035+a056);
-  if (res[3]!=0) res[3][14]=a035;
+  if (hg_res3) hg_res3[14]=a035;
   a078=1.;
-  if (res[3]!=0) res[3][15]=a078;
+  if (hg_res3) hg_res3[15]=a078;
   a080=(a035-a080);
   a080=(a102*a080);
   a080=(a080+a000);
-  if (res[4]!=0) res[4][0]=a080;
+  if (hg_res4) hg_res4[0]=a080;
   a080=(-a084);
-  if (res[4]!=0) res[4][1]=a080;
+  if (hg_res4) hg_res4[1]=a080;
   a080=(a102*a084);
   a080=(-a080);
-  if (res[4]!=0) res[4][2]=a080;
-  if (res[4]!=0) res[4][3]=a087;
-  if (res[4]!=0) res[4][4]=a102;
+  if (hg_res4) hg_res4[2]=a080;
+  if (hg_res4) hg_res4[3]=a087;
+  if (hg_res4) hg_res4[4]=a102;
   a087=-1.;
-  if (res[4]!=0) res[4][5]=a087;
+  if (hg_res4) hg_res4[5]=a087;
   a028=(a035-a028);
   a087=(a122*a028);
   a041=(a000-a041);
   a080=(a099*a041);
   a087=(a087-a080);
-  if (res[4]!=0) res[4][6]=a087;
+  if (hg_res4) hg_res4[6]=a087;
   a172=(a084+a172);
   a087=(a099*a172);
   a028=(a081*a028);
   a087=(a087-a028);
-  if (res[4]!=0) res[4][7]=a087;
+  if (hg_res4) hg_res4[7]=a087;
   a041=(a081*a041);
   a172=(a122*a172);
   a041=(a041-a172);
-  if (res[4]!=0) res[4][8]=a041;
-  if (res[4]!=0) res[4][9]=a081;
-  if (res[4]!=0) res[4][10]=a122;
-  if (res[4]!=0) res[4][11]=a099;
+  if (hg_res4) hg_res4[8]=a041;
+  if (hg_res4) hg_res4[9]=a081;
+  if (hg_res4) hg_res4[10]=a122;
+  if (hg_res4) hg_res4[11]=a099;
   a096=(a035-a096);
   a099=(a173*a096);
   a077=(a000-a077);
   a122=(a098*a077);
   a099=(a099-a122);
-  if (res[4]!=0) res[4][12]=a099;
+  if (hg_res4) hg_res4[12]=a099;
   a104=(a084-a104);
   a099=(a098*a104);
   a096=(a105*a096);
   a099=(a099+a096);
-  if (res[4]!=0) res[4][13]=a099;
+  if (hg_res4) hg_res4[13]=a099;
   a077=(a105*a077);
   a104=(a173*a104);
   a077=(a077+a104);
   a077=(-a077);
-  if (res[4]!=0) res[4][14]=a077;
+  if (hg_res4) hg_res4[14]=a077;
   a105=(-a105);
-  if (res[4]!=0) res[4][15]=a105;
-  if (res[4]!=0) res[4][16]=a173;
-  if (res[4]!=0) res[4][17]=a098;
+  if (hg_res4) hg_res4[15]=a105;
+  if (hg_res4) hg_res4[16]=a173;
+  if (hg_res4) hg_res4[17]=a098;
   a086=(a035-a086);
   a098=(a094*a086);
   a009=(a000-a009);
   a173=(a003*a009);
   a098=(a098-a173);
-  if (res[4]!=0) res[4][18]=a098;
+  if (hg_res4) hg_res4[18]=a098;
   a037=(a084-a037);
   a098=(a003*a037);
   a086=(a045*a086);
   a098=(a098-a086);
-  if (res[4]!=0) res[4][19]=a098;
+  if (hg_res4) hg_res4[19]=a098;
   a009=(a045*a009);
   a037=(a094*a037);
   a009=(a009-a037);
-  if (res[4]!=0) res[4][20]=a009;
-  if (res[4]!=0) res[4][21]=a045;
-  if (res[4]!=0) res[4][22]=a094;
-  if (res[4]!=0) res[4][23]=a003;
+  if (hg_res4) hg_res4[20]=a009;
+  if (hg_res4) hg_res4[21]=a045;
+  if (hg_res4) hg_res4[22]=a094;
+  if (hg_res4) hg_res4[23]=a003;
   a035=(a035-a030);
   a030=(a126*a035);
   a000=(a000-a067);
   a067=(a031*a000);
   a030=(a030-a067);
-  if (res[4]!=0) res[4][24]=a030;
+  if (hg_res4) hg_res4[24]=a030;
   a084=(a084-a100);
   a100=(a031*a084);
   a035=(a057*a035);
   a100=(a100-a035);
-  if (res[4]!=0) res[4][25]=a100;
+  if (hg_res4) hg_res4[25]=a100;
   a000=(a057*a000);
   a084=(a126*a084);
   a000=(a000-a084);
-  if (res[4]!=0) res[4][26]=a000;
-  if (res[4]!=0) res[4][27]=a057;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a031;
+  if (hg_res4) hg_res4[26]=a000;
+  if (hg_res4) hg_res4[27]=a057;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a031;
   a031=(a107*a056);
   a126=(a018*a175);
   a031=(a031-a126);
-  if (res[4]!=0) res[4][30]=a031;
+  if (hg_res4) hg_res4[30]=a031;
   a031=(a018*a044);
   a056=(a047*a056);
   a031=(a031-a056);
-  if (res[4]!=0) res[4][31]=a031;
+  if (hg_res4) hg_res4[31]=a031;
   a175=(a047*a175);
   a044=(a107*a044);
   a175=(a175-a044);
-  if (res[4]!=0) res[4][32]=a175;
-  if (res[4]!=0) res[4][33]=a047;
-  if (res[4]!=0) res[4][34]=a107;
-  if (res[4]!=0) res[4][35]=a018;
+  if (hg_res4) hg_res4[32]=a175;
+  if (hg_res4) hg_res4[33]=a047;
+  if (hg_res4) hg_res4[34]=a107;
+  if (hg_res4) hg_res4[35]=a018;
   a088=(a088*a092);
   a018=(a004*a069);
   a107=(a005*a022);
@@ -2837,19 +2848,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a169);
   a169=(a023*a017);
   a154=(a154+a169);
-  if (res[5]!=0) res[5][0]=a154;
+  if (hg_res5) hg_res5[0]=a154;
   a154=(a091*a162);
   a169=(a058*a159);
   a154=(a154+a169);
   a169=(a060*a017);
   a154=(a154+a169);
-  if (res[5]!=0) res[5][1]=a154;
+  if (hg_res5) hg_res5[1]=a154;
   a162=(a054*a162);
   a159=(a076*a159);
   a162=(a162+a159);
   a017=(a053*a017);
   a162=(a162+a017);
-  if (res[5]!=0) res[5][2]=a162;
+  if (hg_res5) hg_res5[2]=a162;
   a001=(a001*a141);
   a001=(a001-a170);
   a085=(a085*a001);
@@ -2863,19 +2874,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a014);
   a023=(a023*a026);
   a085=(a085+a023);
-  if (res[5]!=0) res[5][3]=a085;
+  if (hg_res5) hg_res5[3]=a085;
   a091=(a091*a001);
   a058=(a058*a010);
   a091=(a091+a058);
   a060=(a060*a026);
   a091=(a091+a060);
-  if (res[5]!=0) res[5][4]=a091;
+  if (hg_res5) hg_res5[4]=a091;
   a054=(a054*a001);
   a076=(a076*a010);
   a054=(a054+a076);
   a053=(a053*a026);
   a054=(a054+a053);
-  if (res[5]!=0) res[5][5]=a054;
+  if (hg_res5) hg_res5[5]=a054;
   return 0;
 }
 
@@ -2965,6 +2976,10 @@ CASADI_SYMBOL_EXPORT int jaco_plane_dynamics_work_bytes(casadi_int *sz_arg, casa
 
 /* jaco_plane_inverse_dynamics:(q[9],q_dot[6],q_ddot[6])->(tau[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2980,15 +2995,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146, a147, a148, a149, a150, a151, a152, a153, a154, a155;
   a000=6.0115080000000000e-04;
-  a001=arg[2]? arg[2][0] : 0;
+  a001=hg_arg2[0];
   a000=(a000*a001);
   a002=-3.0340689215953487e-15;
-  a003=arg[0]? arg[0][0] : 0;
+  a003=hg_arg0[0];
   a002=(a002*a003);
   a000=(a000-a002);
   a002=4.8966386501092529e-12;
   a004=-2.0443499999999998e-01;
-  a005=arg[0]? arg[0][2] : 0;
+  a005=hg_arg0[2];
   a006=cos(a005);
   a007=2.0289346807512036e-12;
   a003=(a007*a003);
@@ -3002,17 +3017,17 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=sin(a005);
   a013=(a012*a005);
   a011=(a011+a013);
-  a013=arg[0]? arg[0][1] : 0;
+  a013=hg_arg0[1];
   a007=(a007*a013);
   a011=(a011*a007);
   a009=(a009+a011);
   a011=-9.8100000000000005e+00;
   a013=(a011*a005);
   a009=(a009+a013);
-  a013=arg[1]? arg[1][0] : 0;
+  a013=hg_arg1[0];
   a014=(a008*a013);
   a015=(a005*a014);
-  a016=arg[1]? arg[1][1] : 0;
+  a016=hg_arg1[1];
   a017=(a015*a016);
   a009=(a009+a017);
   a017=(a004*a009);
@@ -3024,7 +3039,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a018*a020);
   a022=5.2718035490999987e-02;
   a023=(a002*a001);
-  a024=arg[2]? arg[2][1] : 0;
+  a024=hg_arg2[1];
   a023=(a023+a024);
   a024=(a022*a023);
   a021=(a021+a024);
@@ -3065,7 +3080,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027+a033);
   a017=(a017+a027);
   a027=2.0682310711021444e-13;
-  a033=arg[0]? arg[0][3] : 0;
+  a033=hg_arg0[3];
   a035=cos(a033);
   a036=(a027*a035);
   a037=5.9074477670799999e-03;
@@ -3084,7 +3099,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027*a033);
   a040=(a027*a029);
   a039=(a039+a040);
-  a040=arg[1]? arg[1][2] : 0;
+  a040=hg_arg1[2];
   a041=(a039*a040);
   a038=(a038-a041);
   a041=(a037*a038);
@@ -3178,9 +3193,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a061+a065);
   a056=(a056-a061);
   a041=(a041+a056);
-  a056=arg[0]? arg[0][5] : 0;
+  a056=hg_arg0[5];
   a061=-2.5091479981899999e-02;
-  a065=arg[0]? arg[0][4] : 0;
+  a065=hg_arg0[4];
   a066=(a010*a065);
   a067=(a012*a056);
   a066=(a066+a067);
@@ -3196,7 +3211,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a049=(a050*a040);
   a045=(a045+a049);
   a049=2.0730000000000001e-01;
-  a070=arg[2]? arg[2][2] : 0;
+  a070=hg_arg2[2];
   a071=(a043*a001);
   a071=(a071+a023);
   a070=(a070-a071);
@@ -3233,7 +3248,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a077=(a011+a077);
   a078=(a065*a077);
   a075=(a075-a078);
-  a078=arg[1]? arg[1][3] : 0;
+  a078=hg_arg1[3];
   a079=(a075*a078);
   a069=(a069+a079);
   a079=(a061*a069);
@@ -3256,7 +3271,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a085-a072);
   a086=(a002*a070);
   a085=(a085+a086);
-  a086=arg[2]? arg[2][3] : 0;
+  a086=hg_arg2[3];
   a085=(a085+a086);
   a086=(a084*a085);
   a083=(a083+a086);
@@ -3310,7 +3325,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a094-a096);
   a090=(a090+a094);
   a079=(a079+a090);
-  a090=arg[0]? arg[0][6] : 0;
+  a090=hg_arg0[6];
   a094=cos(a090);
   a096=(a010*a094);
   a090=sin(a090);
@@ -3363,7 +3378,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a106=(a106-a108);
   a108=(a090*a087);
   a106=(a106+a108);
-  a108=arg[1]? arg[1][4] : 0;
+  a108=hg_arg1[4];
   a109=(a106*a108);
   a103=(a103-a109);
   a109=(a068*a103);
@@ -3429,9 +3444,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a121-a123);
   a116=(a116+a121);
   a040=(a040+a116);
-  a116=arg[0]? arg[0][8] : 0;
+  a116=hg_arg0[8];
   a121=-6.5009102646963704e-02;
-  a123=arg[0]? arg[0][7] : 0;
+  a123=hg_arg0[7];
   a124=(a010*a123);
   a125=(a012*a116);
   a124=(a124+a125);
@@ -3448,7 +3463,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a081);
   a127=(a002*a085);
   a126=(a126+a127);
-  a127=arg[2]? arg[2][4] : 0;
+  a127=hg_arg2[4];
   a126=(a126+a127);
   a127=(a099*a126);
   a127=(a078-a127);
@@ -3470,7 +3485,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a131=(a107+a131);
   a132=(a123*a131);
   a130=(a130-a132);
-  a132=arg[1]? arg[1][5] : 0;
+  a132=hg_arg1[5];
   a133=(a130*a132);
   a125=(a125+a133);
   a133=(a121*a125);
@@ -3522,7 +3537,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144-a137);
   a145=(a002*a126);
   a144=(a144+a145);
-  a145=arg[2]? arg[2][5] : 0;
+  a145=hg_arg2[5];
   a144=(a144+a145);
   a145=(a143*a144);
   a139=(a139+a145);
@@ -4045,12 +4060,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008*a005);
   a002=(a002-a008);
   a000=(a000+a002);
-  if (res[0]!=0) res[0][0]=a000;
-  if (res[0]!=0) res[0][1]=a017;
-  if (res[0]!=0) res[0][2]=a062;
-  if (res[0]!=0) res[0][3]=a084;
-  if (res[0]!=0) res[0][4]=a112;
-  if (res[0]!=0) res[0][5]=a149;
+  if (hg_res0) hg_res0[0]=a000;
+  if (hg_res0) hg_res0[1]=a017;
+  if (hg_res0) hg_res0[2]=a062;
+  if (hg_res0) hg_res0[3]=a084;
+  if (hg_res0) hg_res0[4]=a112;
+  if (hg_res0) hg_res0[5]=a149;
   return 0;
 }
 
@@ -4132,6 +4147,14 @@ CASADI_SYMBOL_EXPORT int jaco_plane_inverse_dynamics_work_bytes(casadi_int *sz_a
 
 /* jaco_plane_contact:(q[9],q_dot[6],v_e[6])->(N[6x3],T[6x3],T_dot_beta[6],theta[6],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -4147,11 +4170,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132;
   a000=2.0682310711021442e-13;
   a001=-4.8966386501092529e-12;
-  a002=arg[0]? arg[0][0] : 0;
+  a002=hg_arg0[0];
   a003=(a001*a002);
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a003=(a003-a004);
-  a005=arg[0]? arg[0][2] : 0;
+  a005=hg_arg0[2];
   a006=cos(a005);
   a007=(a003*a006);
   a008=(a001*a004);
@@ -4164,7 +4187,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010+a012);
   a012=(a008*a010);
   a007=(a007+a012);
-  a012=arg[0]? arg[0][3] : 0;
+  a012=hg_arg0[3];
   a013=cos(a012);
   a014=(a007*a013);
   a015=(a003*a005);
@@ -4182,7 +4205,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a019=(a018*a013);
   a020=(a017*a019);
   a014=(a014+a020);
-  a020=arg[0]? arg[0][5] : 0;
+  a020=hg_arg0[5];
   a021=(a014*a020);
   a022=(a015*a013);
   a023=(a007*a012);
@@ -4190,7 +4213,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a018*a012);
   a024=(a017*a023);
   a022=(a022-a024);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=(a011*a024);
   a026=(a009*a020);
   a025=(a025-a026);
@@ -4201,7 +4224,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027+a017);
   a028=(a027*a024);
   a021=(a021+a028);
-  a028=arg[0]? arg[0][6] : 0;
+  a028=hg_arg0[6];
   a029=cos(a028);
   a030=(a009*a029);
   a028=sin(a028);
@@ -4225,7 +4248,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034-a036);
   a036=(a034*a028);
   a031=(a031+a036);
-  a036=arg[0]? arg[0][8] : 0;
+  a036=hg_arg0[8];
   a037=(a031*a036);
   a038=(a033*a028);
   a039=(a011*a029);
@@ -4235,7 +4258,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(a038+a040);
   a040=(a034*a029);
   a038=(a038+a040);
-  a040=arg[0]? arg[0][7] : 0;
+  a040=hg_arg0[7];
   a041=(a011*a040);
   a042=(a009*a036);
   a041=(a041-a042);
@@ -4263,7 +4286,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046+a047);
   a047=(a011*a046);
   a043=(a043+a047);
-  if (res[0]!=0) res[0][0]=a043;
+  if (hg_res0) hg_res0[0]=a043;
   a047=(a035*a004);
   a047=(a047-a002);
   a048=(a047*a005);
@@ -4340,7 +4363,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064+a065);
   a065=(a011*a064);
   a062=(a062+a065);
-  if (res[0]!=0) res[0][1]=a062;
+  if (hg_res0) hg_res0[1]=a062;
   a065=(a018*a002);
   a066=(a065*a005);
   a067=(a018*a004);
@@ -4413,35 +4436,35 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a084);
   a084=(a011*a083);
   a081=(a081+a084);
-  if (res[0]!=0) res[0][2]=a081;
+  if (hg_res0) hg_res0[2]=a081;
   a084=0.;
-  if (res[0]!=0) res[0][3]=a084;
-  if (res[0]!=0) res[0][4]=a084;
-  if (res[0]!=0) res[0][5]=a084;
-  if (res[0]!=0) res[0][6]=a084;
-  if (res[0]!=0) res[0][7]=a084;
-  if (res[0]!=0) res[0][8]=a084;
+  if (hg_res0) hg_res0[3]=a084;
+  if (hg_res0) hg_res0[4]=a084;
+  if (hg_res0) hg_res0[5]=a084;
+  if (hg_res0) hg_res0[6]=a084;
+  if (hg_res0) hg_res0[7]=a084;
+  if (hg_res0) hg_res0[8]=a084;
   a085=(a035*a045);
   a085=(a085-a046);
-  if (res[0]!=0) res[0][9]=a085;
+  if (hg_res0) hg_res0[9]=a085;
   a086=(a035*a063);
   a086=(a086-a064);
-  if (res[0]!=0) res[0][10]=a086;
+  if (hg_res0) hg_res0[10]=a086;
   a087=(a035*a082);
   a087=(a087-a083);
-  if (res[0]!=0) res[0][11]=a087;
-  if (res[0]!=0) res[0][12]=a084;
-  if (res[0]!=0) res[0][13]=a084;
-  if (res[0]!=0) res[0][14]=a084;
+  if (hg_res0) hg_res0[11]=a087;
+  if (hg_res0) hg_res0[12]=a084;
+  if (hg_res0) hg_res0[13]=a084;
+  if (hg_res0) hg_res0[14]=a084;
   a045=(a009*a045);
   a045=(a045-a037);
-  if (res[0]!=0) res[0][15]=a045;
+  if (hg_res0) hg_res0[15]=a045;
   a063=(a009*a063);
   a063=(a063-a059);
-  if (res[0]!=0) res[0][16]=a063;
+  if (hg_res0) hg_res0[16]=a063;
   a082=(a009*a082);
   a082=(a082-a078);
-  if (res[0]!=0) res[0][17]=a082;
+  if (hg_res0) hg_res0[17]=a082;
   a084=(a084<=a043);
   a078=1.;
   a059=(a084?a078:0);
@@ -4520,29 +4543,29 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=casadi_fmax(a109,a092);
   a096=(a096/a109);
   a108=(a108*a096);
-  if (res[1]!=0) res[1][0]=a108;
+  if (hg_res1) hg_res1[0]=a108;
   a108=(a062*a106);
   a108=(a108*a096);
   a108=(a108-a105);
-  if (res[1]!=0) res[1][1]=a108;
+  if (hg_res1) hg_res1[1]=a108;
   a106=(a081*a106);
   a106=(a106*a096);
   a106=(a106-a107);
-  if (res[1]!=0) res[1][2]=a106;
+  if (hg_res1) hg_res1[2]=a106;
   a106=(a085*a102);
   a106=(a106*a089);
   a090=(a090-a106);
-  if (res[1]!=0) res[1][3]=a090;
+  if (hg_res1) hg_res1[3]=a090;
   a090=(a086*a102);
   a090=(a090*a089);
   a103=(a103+a090);
   a103=(-a103);
-  if (res[1]!=0) res[1][4]=a103;
+  if (hg_res1) hg_res1[4]=a103;
   a102=(a087*a102);
   a102=(a102*a089);
   a104=(a104+a102);
   a104=(-a104);
-  if (res[1]!=0) res[1][5]=a104;
+  if (hg_res1) hg_res1[5]=a104;
   a098=(a098*a101);
   a098=(a078-a098);
   a104=(a086*a098);
@@ -4563,29 +4586,29 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a106=(a106+a108);
   a108=(a059*a106);
   a108=(a108*a096);
-  if (res[1]!=0) res[1][6]=a108;
+  if (hg_res1) hg_res1[6]=a108;
   a108=(a062*a106);
   a108=(a108*a096);
   a108=(a108-a090);
-  if (res[1]!=0) res[1][7]=a108;
+  if (hg_res1) hg_res1[7]=a108;
   a106=(a081*a106);
   a106=(a106*a096);
   a106=(a106-a107);
-  if (res[1]!=0) res[1][8]=a106;
+  if (hg_res1) hg_res1[8]=a106;
   a106=(a085*a104);
   a106=(a106*a089);
   a102=(a102+a106);
   a102=(-a102);
-  if (res[1]!=0) res[1][9]=a102;
+  if (hg_res1) hg_res1[9]=a102;
   a102=(a086*a104);
   a102=(a102*a089);
   a098=(a098-a102);
-  if (res[1]!=0) res[1][10]=a098;
+  if (hg_res1) hg_res1[10]=a098;
   a104=(a087*a104);
   a104=(a104*a089);
   a103=(a103+a104);
   a103=(-a103);
-  if (res[1]!=0) res[1][11]=a103;
+  if (hg_res1) hg_res1[11]=a103;
   a100=(a100*a101);
   a078=(a078-a100);
   a100=(a087*a078);
@@ -4606,36 +4629,36 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a103+a101);
   a059=(a059*a103);
   a059=(a059*a096);
-  if (res[1]!=0) res[1][12]=a059;
+  if (hg_res1) hg_res1[12]=a059;
   a059=(a062*a103);
   a059=(a059*a096);
   a059=(a059-a093);
-  if (res[1]!=0) res[1][13]=a059;
+  if (hg_res1) hg_res1[13]=a059;
   a103=(a081*a103);
   a103=(a103*a096);
   a103=(a103-a099);
-  if (res[1]!=0) res[1][14]=a103;
+  if (hg_res1) hg_res1[14]=a103;
   a103=(a085*a100);
   a103=(a103*a089);
   a095=(a095+a103);
   a095=(-a095);
-  if (res[1]!=0) res[1][15]=a095;
+  if (hg_res1) hg_res1[15]=a095;
   a095=(a086*a100);
   a095=(a095*a089);
   a097=(a097+a095);
   a097=(-a097);
-  if (res[1]!=0) res[1][16]=a097;
+  if (hg_res1) hg_res1[16]=a097;
   a100=(a087*a100);
   a100=(a100*a089);
   a078=(a078-a100);
-  if (res[1]!=0) res[1][17]=a078;
-  a078=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[17]=a078;
+  a078=hg_arg1[0];
   a002=(a002*a078);
   a100=(a001*a002);
   a089=(a004*a078);
   a100=(a100-a089);
   a097=(a010*a100);
-  a095=arg[1]? arg[1][1] : 0;
+  a095=hg_arg1[1];
   a103=(a006*a095);
   a099=(a011*a103);
   a096=(a005*a095);
@@ -4650,7 +4673,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a059+a093);
   a097=(a097-a059);
   a059=(a013*a097);
-  a093=arg[1]? arg[1][2] : 0;
+  a093=hg_arg1[2];
   a101=(a012*a093);
   a094=(a007*a101);
   a059=(a059-a094);
@@ -4677,7 +4700,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a102);
   a059=(a059+a001);
   a001=(a020*a059);
-  a102=arg[1]? arg[1][3] : 0;
+  a102=hg_arg1[3];
   a106=(a024*a102);
   a107=(a014*a106);
   a001=(a001+a107);
@@ -4708,7 +4731,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100-a107);
   a001=(a001+a100);
   a100=(a030*a001);
-  a107=arg[1]? arg[1][4] : 0;
+  a107=hg_arg1[4];
   a105=(a029*a107);
   a109=(a011*a105);
   a088=(a028*a107);
@@ -4743,7 +4766,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=(a097+a003);
   a100=(a100+a097);
   a097=(a036*a100);
-  a003=arg[1]? arg[1][5] : 0;
+  a003=hg_arg1[5];
   a111=(a040*a003);
   a014=(a031*a111);
   a097=(a097+a014);
@@ -4876,7 +4899,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=(a118-a127);
   a118=(a118*a003);
   a037=(a037+a118);
-  a118=arg[2]? arg[2][0] : 0;
+  a118=hg_arg2[0];
   a037=(a037-a118);
   a059=(a059*a037);
   a118=(a035*a002);
@@ -5052,7 +5075,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a014-a122);
   a014=(a014*a003);
   a038=(a038+a014);
-  a014=arg[2]? arg[2][1] : 0;
+  a014=hg_arg2[1];
   a038=(a038-a014);
   a131=(a131*a038);
   a059=(a059+a131);
@@ -5209,7 +5232,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129-a121);
   a129=(a129*a003);
   a124=(a124+a129);
-  a129=arg[2]? arg[2][2] : 0;
+  a129=hg_arg2[2];
   a124=(a124-a129);
   a016=(a016*a124);
   a059=(a059+a016);
@@ -5219,13 +5242,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a059/a016);
   a043=(a043*a059);
   a043=(-a043);
-  if (res[2]!=0) res[2][0]=a043;
+  if (hg_res2) hg_res2[0]=a043;
   a062=(a062*a059);
   a062=(-a062);
-  if (res[2]!=0) res[2][1]=a062;
+  if (hg_res2) hg_res2[1]=a062;
   a081=(a081*a059);
   a081=(-a081);
-  if (res[2]!=0) res[2][2]=a081;
+  if (hg_res2) hg_res2[2]=a081;
   a081=(a035*a001);
   a081=(a081-a100);
   a017=(a017*a095);
@@ -5237,7 +5260,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a042);
   a046=(a046*a003);
   a017=(a017+a046);
-  a046=arg[2]? arg[2][3] : 0;
+  a046=hg_arg2[3];
   a017=(a017-a046);
   a081=(a081*a017);
   a046=(a035*a130);
@@ -5253,7 +5276,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a061);
   a064=(a064*a003);
   a026=(a026+a064);
-  a064=arg[2]? arg[2][4] : 0;
+  a064=hg_arg2[4];
   a026=(a026-a064);
   a046=(a046*a026);
   a081=(a081+a046);
@@ -5269,7 +5292,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a071+a080);
   a083=(a083*a003);
   a071=(a071+a083);
-  a083=arg[2]? arg[2][5] : 0;
+  a083=hg_arg2[5];
   a071=(a071-a083);
   a035=(a035*a071);
   a081=(a081+a035);
@@ -5313,23 +5336,23 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045*a001);
   a085=(a085+a045);
   a085=(-a085);
-  if (res[2]!=0) res[2][3]=a085;
+  if (hg_res2) hg_res2[3]=a085;
   a086=(a086*a081);
   a063=(a063*a001);
   a086=(a086+a063);
   a086=(-a086);
-  if (res[2]!=0) res[2][4]=a086;
+  if (hg_res2) hg_res2[4]=a086;
   a087=(a087*a081);
   a082=(a082*a001);
   a087=(a087+a082);
   a087=(-a087);
-  if (res[2]!=0) res[2][5]=a087;
-  if (res[3]!=0) res[3][0]=a037;
-  if (res[3]!=0) res[3][1]=a038;
-  if (res[3]!=0) res[3][2]=a124;
-  if (res[3]!=0) res[3][3]=a017;
-  if (res[3]!=0) res[3][4]=a026;
-  if (res[3]!=0) res[3][5]=a071;
+  if (hg_res2) hg_res2[5]=a087;
+  if (hg_res3) hg_res3[0]=a037;
+  if (hg_res3) hg_res3[1]=a038;
+  if (hg_res3) hg_res3[2]=a124;
+  if (hg_res3) hg_res3[3]=a017;
+  if (hg_res3) hg_res3[4]=a026;
+  if (hg_res3) hg_res3[5]=a071;
   a071=casadi_fabs(a084);
   a026=casadi_fabs(a091);
   a071=casadi_fmax(a071,a026);
@@ -5341,7 +5364,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=casadi_fmin(a084,a091);
   a103=(a103/a071);
   a084=casadi_fmin(a084,a103);
-  if (res[4]!=0) res[4][0]=a084;
+  if (hg_res4) hg_res4[0]=a084;
   return 0;
 }
 
@@ -5431,6 +5454,27 @@ CASADI_SYMBOL_EXPORT int jaco_plane_contact_work_bytes(casadi_int *sz_arg, casad
 
 /* jaco_plane_decoupled_control:(q[9],q_dot[6],N[6x3],T[6x3],T_dot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_prime_u[6],f_c_u[6],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],f[6],theta_dot_prime_cmd[6],f_c_cmd[6],Lambda_0[6x6],pivot_ratio,orthogonality) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5464,15 +5508,15 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=1.5675000000000000e-01;
   a002=1.1874999999999999e-01;
   a003=3.3091697137634314e-16;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a003=(a003*a004);
   a002=(a002-a003);
   a002=(a001+a002);
   a003=-4.0999999999999998e-01;
   a005=2.0682310711021444e-13;
-  a006=arg[0]? arg[0][0] : 0;
+  a006=hg_arg0[0];
   a007=(a005*a006);
-  a008=arg[0]? arg[0][2] : 0;
+  a008=hg_arg0[2];
   a009=sin(a008);
   a010=(a007*a009);
   a011=(a005*a004);
@@ -5495,7 +5539,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a011*a017);
   a007=(a007+a018);
   a007=(a009-a007);
-  a018=arg[0]? arg[0][3] : 0;
+  a018=hg_arg0[3];
   a019=sin(a018);
   a020=(a007*a019);
   a018=cos(a018);
@@ -5532,9 +5576,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a026*a007);
   a029=(a023+a029);
   a030=1.0375000000000000e-01;
-  a031=arg[0]? arg[0][4] : 0;
+  a031=hg_arg0[4];
   a032=(a014*a031);
-  a033=arg[0]? arg[0][5] : 0;
+  a033=hg_arg0[5];
   a034=(a012*a033);
   a032=(a032+a034);
   a034=(a020*a032);
@@ -5542,7 +5586,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034-a035);
   a035=(a025*a033);
   a034=(a034-a035);
-  a035=arg[0]? arg[0][6] : 0;
+  a035=hg_arg0[6];
   a036=sin(a035);
   a037=(a034*a036);
   a010=(a010*a033);
@@ -5663,138 +5707,138 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a040*a058);
   a051=(a051+a048);
   a001=(a001+a051);
-  a059=arg[9]? arg[9][0] : 0;
-  a060=arg[8]? arg[8][0] : 0;
-  a061=arg[2]? arg[2][0] : 0;
+  a059=hg_arg9[0];
+  a060=hg_arg8[0];
+  a061=hg_arg2[0];
   a062=(a060*a061);
-  a063=arg[8]? arg[8][6] : 0;
-  a064=arg[2]? arg[2][1] : 0;
+  a063=hg_arg8[6];
+  a064=hg_arg2[1];
   a065=(a063*a064);
   a062=(a062+a065);
-  a065=arg[8]? arg[8][12] : 0;
-  a066=arg[2]? arg[2][2] : 0;
+  a065=hg_arg8[12];
+  a066=hg_arg2[2];
   a067=(a065*a066);
   a062=(a062+a067);
-  a067=arg[8]? arg[8][18] : 0;
-  a068=arg[2]? arg[2][3] : 0;
+  a067=hg_arg8[18];
+  a068=hg_arg2[3];
   a069=(a067*a068);
   a062=(a062+a069);
-  a069=arg[8]? arg[8][24] : 0;
-  a070=arg[2]? arg[2][4] : 0;
+  a069=hg_arg8[24];
+  a070=hg_arg2[4];
   a071=(a069*a070);
   a062=(a062+a071);
-  a071=arg[8]? arg[8][30] : 0;
-  a072=arg[2]? arg[2][5] : 0;
+  a071=hg_arg8[30];
+  a072=hg_arg2[5];
   a073=(a071*a072);
   a062=(a062+a073);
   a073=(a061*a059);
-  a074=arg[9]? arg[9][1] : 0;
+  a074=hg_arg9[1];
   a075=(a064*a074);
   a073=(a073+a075);
-  a075=arg[9]? arg[9][2] : 0;
+  a075=hg_arg9[2];
   a076=(a066*a075);
   a073=(a073+a076);
-  a076=arg[9]? arg[9][3] : 0;
+  a076=hg_arg9[3];
   a077=(a068*a076);
   a073=(a073+a077);
-  a077=arg[9]? arg[9][4] : 0;
+  a077=hg_arg9[4];
   a078=(a070*a077);
   a073=(a073+a078);
-  a078=arg[9]? arg[9][5] : 0;
+  a078=hg_arg9[5];
   a079=(a072*a078);
   a073=(a073+a079);
   a079=(a061*a062);
-  a080=arg[8]? arg[8][1] : 0;
+  a080=hg_arg8[1];
   a081=(a080*a061);
-  a082=arg[8]? arg[8][7] : 0;
+  a082=hg_arg8[7];
   a083=(a082*a064);
   a081=(a081+a083);
-  a083=arg[8]? arg[8][13] : 0;
+  a083=hg_arg8[13];
   a084=(a083*a066);
   a081=(a081+a084);
-  a084=arg[8]? arg[8][19] : 0;
+  a084=hg_arg8[19];
   a085=(a084*a068);
   a081=(a081+a085);
-  a085=arg[8]? arg[8][25] : 0;
+  a085=hg_arg8[25];
   a086=(a085*a070);
   a081=(a081+a086);
-  a086=arg[8]? arg[8][31] : 0;
+  a086=hg_arg8[31];
   a087=(a086*a072);
   a081=(a081+a087);
   a087=(a064*a081);
   a079=(a079+a087);
-  a087=arg[8]? arg[8][2] : 0;
+  a087=hg_arg8[2];
   a088=(a087*a061);
-  a089=arg[8]? arg[8][8] : 0;
+  a089=hg_arg8[8];
   a090=(a089*a064);
   a088=(a088+a090);
-  a090=arg[8]? arg[8][14] : 0;
+  a090=hg_arg8[14];
   a091=(a090*a066);
   a088=(a088+a091);
-  a091=arg[8]? arg[8][20] : 0;
+  a091=hg_arg8[20];
   a092=(a091*a068);
   a088=(a088+a092);
-  a092=arg[8]? arg[8][26] : 0;
+  a092=hg_arg8[26];
   a093=(a092*a070);
   a088=(a088+a093);
-  a093=arg[8]? arg[8][32] : 0;
+  a093=hg_arg8[32];
   a094=(a093*a072);
   a088=(a088+a094);
   a094=(a066*a088);
   a079=(a079+a094);
-  a094=arg[8]? arg[8][3] : 0;
+  a094=hg_arg8[3];
   a095=(a094*a061);
-  a096=arg[8]? arg[8][9] : 0;
+  a096=hg_arg8[9];
   a097=(a096*a064);
   a095=(a095+a097);
-  a097=arg[8]? arg[8][15] : 0;
+  a097=hg_arg8[15];
   a098=(a097*a066);
   a095=(a095+a098);
-  a098=arg[8]? arg[8][21] : 0;
+  a098=hg_arg8[21];
   a099=(a098*a068);
   a095=(a095+a099);
-  a099=arg[8]? arg[8][27] : 0;
+  a099=hg_arg8[27];
   a100=(a099*a070);
   a095=(a095+a100);
-  a100=arg[8]? arg[8][33] : 0;
+  a100=hg_arg8[33];
   a101=(a100*a072);
   a095=(a095+a101);
   a101=(a068*a095);
   a079=(a079+a101);
-  a101=arg[8]? arg[8][4] : 0;
+  a101=hg_arg8[4];
   a102=(a101*a061);
-  a103=arg[8]? arg[8][10] : 0;
+  a103=hg_arg8[10];
   a104=(a103*a064);
   a102=(a102+a104);
-  a104=arg[8]? arg[8][16] : 0;
+  a104=hg_arg8[16];
   a105=(a104*a066);
   a102=(a102+a105);
-  a105=arg[8]? arg[8][22] : 0;
+  a105=hg_arg8[22];
   a106=(a105*a068);
   a102=(a102+a106);
-  a106=arg[8]? arg[8][28] : 0;
+  a106=hg_arg8[28];
   a107=(a106*a070);
   a102=(a102+a107);
-  a107=arg[8]? arg[8][34] : 0;
+  a107=hg_arg8[34];
   a108=(a107*a072);
   a102=(a102+a108);
   a108=(a070*a102);
   a079=(a079+a108);
-  a108=arg[8]? arg[8][5] : 0;
+  a108=hg_arg8[5];
   a109=(a108*a061);
-  a110=arg[8]? arg[8][11] : 0;
+  a110=hg_arg8[11];
   a111=(a110*a064);
   a109=(a109+a111);
-  a111=arg[8]? arg[8][17] : 0;
+  a111=hg_arg8[17];
   a112=(a111*a066);
   a109=(a109+a112);
-  a112=arg[8]? arg[8][23] : 0;
+  a112=hg_arg8[23];
   a113=(a112*a068);
   a109=(a109+a113);
-  a113=arg[8]? arg[8][29] : 0;
+  a113=hg_arg8[29];
   a114=(a113*a070);
   a109=(a109+a114);
-  a114=arg[8]? arg[8][35] : 0;
+  a114=hg_arg8[35];
   a115=(a114*a072);
   a109=(a109+a115);
   a115=(a072*a109);
@@ -5803,21 +5847,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=casadi_fmax(a079,a115);
   a116=sqrt(a116);
   a073=(a073/a116);
-  a117=arg[2]? arg[2][6] : 0;
+  a117=hg_arg2[6];
   a118=(a117*a062);
-  a119=arg[2]? arg[2][7] : 0;
+  a119=hg_arg2[7];
   a120=(a119*a081);
   a118=(a118+a120);
-  a120=arg[2]? arg[2][8] : 0;
+  a120=hg_arg2[8];
   a121=(a120*a088);
   a118=(a118+a121);
-  a121=arg[2]? arg[2][9] : 0;
+  a121=hg_arg2[9];
   a122=(a121*a095);
   a118=(a118+a122);
-  a122=arg[2]? arg[2][10] : 0;
+  a122=hg_arg2[10];
   a123=(a122*a102);
   a118=(a118+a123);
-  a123=arg[2]? arg[2][11] : 0;
+  a123=hg_arg2[11];
   a124=(a123*a109);
   a118=(a118+a124);
   a118=(a118/a116);
@@ -5916,21 +5960,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=casadi_fmax(a132,a115);
   a133=sqrt(a133);
   a124=(a124/a133);
-  a134=arg[2]? arg[2][12] : 0;
+  a134=hg_arg2[12];
   a135=(a134*a125);
-  a136=arg[2]? arg[2][13] : 0;
+  a136=hg_arg2[13];
   a137=(a136*a127);
   a135=(a135+a137);
-  a137=arg[2]? arg[2][14] : 0;
+  a137=hg_arg2[14];
   a138=(a137*a128);
   a135=(a135+a138);
-  a138=arg[2]? arg[2][15] : 0;
+  a138=hg_arg2[15];
   a139=(a138*a129);
   a135=(a135+a139);
-  a139=arg[2]? arg[2][16] : 0;
+  a139=hg_arg2[16];
   a140=(a139*a130);
   a135=(a135+a140);
-  a140=arg[2]? arg[2][17] : 0;
+  a140=hg_arg2[17];
   a141=(a140*a131);
   a135=(a135+a141);
   a141=(a134*a062);
@@ -6062,139 +6106,139 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=(a060*a142);
   a062=(a062+a060);
   a059=(a059-a062);
-  a062=arg[5]? arg[5][0] : 0;
-  a060=arg[10]? arg[10][0] : 0;
-  a125=arg[7]? arg[7][0] : 0;
-  a116=arg[3]? arg[3][0] : 0;
+  a062=hg_arg5[0];
+  a060=hg_arg10[0];
+  a125=hg_arg7[0];
+  a116=hg_arg3[0];
   a118=(a125*a116);
-  a141=arg[7]? arg[7][6] : 0;
-  a133=arg[3]? arg[3][1] : 0;
+  a141=hg_arg7[6];
+  a133=hg_arg3[1];
   a135=(a141*a133);
   a118=(a118+a135);
-  a135=arg[7]? arg[7][12] : 0;
-  a113=arg[3]? arg[3][2] : 0;
+  a135=hg_arg7[12];
+  a113=hg_arg3[2];
   a112=(a135*a113);
   a118=(a118+a112);
-  a112=arg[7]? arg[7][18] : 0;
-  a111=arg[3]? arg[3][3] : 0;
+  a112=hg_arg7[18];
+  a111=hg_arg3[3];
   a110=(a112*a111);
   a118=(a118+a110);
-  a110=arg[7]? arg[7][24] : 0;
-  a107=arg[3]? arg[3][4] : 0;
+  a110=hg_arg7[24];
+  a107=hg_arg3[4];
   a106=(a110*a107);
   a118=(a118+a106);
-  a106=arg[7]? arg[7][30] : 0;
-  a105=arg[3]? arg[3][5] : 0;
+  a106=hg_arg7[30];
+  a105=hg_arg3[5];
   a104=(a106*a105);
   a118=(a118+a104);
   a104=(a116*a060);
-  a103=arg[10]? arg[10][1] : 0;
+  a103=hg_arg10[1];
   a100=(a133*a103);
   a104=(a104+a100);
-  a100=arg[10]? arg[10][2] : 0;
+  a100=hg_arg10[2];
   a099=(a113*a100);
   a104=(a104+a099);
-  a099=arg[10]? arg[10][3] : 0;
+  a099=hg_arg10[3];
   a098=(a111*a099);
   a104=(a104+a098);
-  a098=arg[10]? arg[10][4] : 0;
+  a098=hg_arg10[4];
   a097=(a107*a098);
   a104=(a104+a097);
-  a097=arg[10]? arg[10][5] : 0;
+  a097=hg_arg10[5];
   a096=(a105*a097);
   a104=(a104+a096);
   a096=(a116*a118);
-  a093=arg[7]? arg[7][1] : 0;
+  a093=hg_arg7[1];
   a092=(a093*a116);
-  a091=arg[7]? arg[7][7] : 0;
+  a091=hg_arg7[7];
   a090=(a091*a133);
   a092=(a092+a090);
-  a090=arg[7]? arg[7][13] : 0;
+  a090=hg_arg7[13];
   a089=(a090*a113);
   a092=(a092+a089);
-  a089=arg[7]? arg[7][19] : 0;
+  a089=hg_arg7[19];
   a086=(a089*a111);
   a092=(a092+a086);
-  a086=arg[7]? arg[7][25] : 0;
+  a086=hg_arg7[25];
   a085=(a086*a107);
   a092=(a092+a085);
-  a085=arg[7]? arg[7][31] : 0;
+  a085=hg_arg7[31];
   a084=(a085*a105);
   a092=(a092+a084);
   a084=(a133*a092);
   a096=(a096+a084);
-  a084=arg[7]? arg[7][2] : 0;
+  a084=hg_arg7[2];
   a083=(a084*a116);
-  a082=arg[7]? arg[7][8] : 0;
+  a082=hg_arg7[8];
   a069=(a082*a133);
   a083=(a083+a069);
-  a069=arg[7]? arg[7][14] : 0;
+  a069=hg_arg7[14];
   a067=(a069*a113);
   a083=(a083+a067);
-  a067=arg[7]? arg[7][20] : 0;
+  a067=hg_arg7[20];
   a065=(a067*a111);
   a083=(a083+a065);
-  a065=arg[7]? arg[7][26] : 0;
+  a065=hg_arg7[26];
   a063=(a065*a107);
   a083=(a083+a063);
-  a063=arg[7]? arg[7][32] : 0;
+  a063=hg_arg7[32];
   a143=(a063*a105);
   a083=(a083+a143);
   a143=(a113*a083);
   a096=(a096+a143);
-  a143=arg[7]? arg[7][3] : 0;
+  a143=hg_arg7[3];
   a144=(a143*a116);
-  a145=arg[7]? arg[7][9] : 0;
+  a145=hg_arg7[9];
   a146=(a145*a133);
   a144=(a144+a146);
-  a146=arg[7]? arg[7][15] : 0;
+  a146=hg_arg7[15];
   a147=(a146*a113);
   a144=(a144+a147);
-  a147=arg[7]? arg[7][21] : 0;
+  a147=hg_arg7[21];
   a148=(a147*a111);
   a144=(a144+a148);
-  a148=arg[7]? arg[7][27] : 0;
+  a148=hg_arg7[27];
   a149=(a148*a107);
   a144=(a144+a149);
-  a149=arg[7]? arg[7][33] : 0;
+  a149=hg_arg7[33];
   a150=(a149*a105);
   a144=(a144+a150);
   a150=(a111*a144);
   a096=(a096+a150);
-  a150=arg[7]? arg[7][4] : 0;
+  a150=hg_arg7[4];
   a151=(a150*a116);
-  a152=arg[7]? arg[7][10] : 0;
+  a152=hg_arg7[10];
   a153=(a152*a133);
   a151=(a151+a153);
-  a153=arg[7]? arg[7][16] : 0;
+  a153=hg_arg7[16];
   a154=(a153*a113);
   a151=(a151+a154);
-  a154=arg[7]? arg[7][22] : 0;
+  a154=hg_arg7[22];
   a155=(a154*a111);
   a151=(a151+a155);
-  a155=arg[7]? arg[7][28] : 0;
+  a155=hg_arg7[28];
   a156=(a155*a107);
   a151=(a151+a156);
-  a156=arg[7]? arg[7][34] : 0;
+  a156=hg_arg7[34];
   a157=(a156*a105);
   a151=(a151+a157);
   a157=(a107*a151);
   a096=(a096+a157);
-  a157=arg[7]? arg[7][5] : 0;
+  a157=hg_arg7[5];
   a158=(a157*a116);
-  a159=arg[7]? arg[7][11] : 0;
+  a159=hg_arg7[11];
   a160=(a159*a133);
   a158=(a158+a160);
-  a160=arg[7]? arg[7][17] : 0;
+  a160=hg_arg7[17];
   a161=(a160*a113);
   a158=(a158+a161);
-  a161=arg[7]? arg[7][23] : 0;
+  a161=hg_arg7[23];
   a162=(a161*a111);
   a158=(a158+a162);
-  a162=arg[7]? arg[7][29] : 0;
+  a162=hg_arg7[29];
   a163=(a162*a107);
   a158=(a158+a163);
-  a163=arg[7]? arg[7][35] : 0;
+  a163=hg_arg7[35];
   a164=(a163*a105);
   a158=(a158+a164);
   a164=(a105*a158);
@@ -6202,21 +6246,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=casadi_fmax(a096,a115);
   a164=sqrt(a164);
   a104=(a104/a164);
-  a165=arg[3]? arg[3][6] : 0;
+  a165=hg_arg3[6];
   a166=(a165*a118);
-  a167=arg[3]? arg[3][7] : 0;
+  a167=hg_arg3[7];
   a168=(a167*a092);
   a166=(a166+a168);
-  a168=arg[3]? arg[3][8] : 0;
+  a168=hg_arg3[8];
   a169=(a168*a083);
   a166=(a166+a169);
-  a169=arg[3]? arg[3][9] : 0;
+  a169=hg_arg3[9];
   a170=(a169*a144);
   a166=(a166+a170);
-  a170=arg[3]? arg[3][10] : 0;
+  a170=hg_arg3[10];
   a171=(a170*a151);
   a166=(a166+a171);
-  a171=arg[3]? arg[3][11] : 0;
+  a171=hg_arg3[11];
   a172=(a171*a158);
   a166=(a166+a172);
   a166=(a166/a164);
@@ -6315,21 +6359,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=casadi_fmax(a180,a115);
   a181=sqrt(a181);
   a172=(a172/a181);
-  a182=arg[3]? arg[3][12] : 0;
+  a182=hg_arg3[12];
   a183=(a182*a173);
-  a184=arg[3]? arg[3][13] : 0;
+  a184=hg_arg3[13];
   a185=(a184*a175);
   a183=(a183+a185);
-  a185=arg[3]? arg[3][14] : 0;
+  a185=hg_arg3[14];
   a186=(a185*a176);
   a183=(a183+a186);
-  a186=arg[3]? arg[3][15] : 0;
+  a186=hg_arg3[15];
   a187=(a186*a177);
   a183=(a183+a187);
-  a187=arg[3]? arg[3][16] : 0;
+  a187=hg_arg3[16];
   a188=(a187*a178);
   a183=(a183+a188);
-  a188=arg[3]? arg[3][17] : 0;
+  a188=hg_arg3[17];
   a189=(a188*a179);
   a183=(a183+a189);
   a189=(a182*a118);
@@ -6462,7 +6506,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=(a118+a125);
   a060=(a060-a118);
   a062=(a062*a060);
-  a118=arg[5]? arg[5][6] : 0;
+  a118=hg_arg5[6];
   a092=(a092*a104);
   a175=(a175*a172);
   a092=(a092+a175);
@@ -6471,7 +6515,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a103-a092);
   a118=(a118*a103);
   a062=(a062+a118);
-  a118=arg[5]? arg[5][12] : 0;
+  a118=hg_arg5[12];
   a083=(a083*a104);
   a176=(a176*a172);
   a083=(a083+a176);
@@ -6480,7 +6524,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100-a083);
   a118=(a118*a100);
   a062=(a062+a118);
-  a118=arg[5]? arg[5][18] : 0;
+  a118=hg_arg5[18];
   a144=(a144*a104);
   a177=(a177*a172);
   a144=(a144+a177);
@@ -6489,7 +6533,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099-a144);
   a118=(a118*a099);
   a062=(a062+a118);
-  a118=arg[5]? arg[5][24] : 0;
+  a118=hg_arg5[24];
   a151=(a151*a104);
   a178=(a178*a172);
   a151=(a151+a178);
@@ -6498,7 +6542,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a098=(a098-a151);
   a118=(a118*a098);
   a062=(a062+a118);
-  a118=arg[5]? arg[5][30] : 0;
+  a118=hg_arg5[30];
   a158=(a158*a104);
   a179=(a179*a172);
   a158=(a158+a179);
@@ -6508,9 +6552,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=(a118*a097);
   a062=(a062+a118);
   a062=(a059+a062);
-  a118=arg[4]? arg[4][0] : 0;
+  a118=hg_arg4[0];
   a062=(a062+a118);
-  a118=arg[6]? arg[6][0] : 0;
+  a118=hg_arg6[0];
   a062=(a062+a118);
   a118=6.0115080000000000e-04;
   a158=5.2718035490999987e-02;
@@ -6518,10 +6562,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a190=1.7919207358628258e-03;
   a179=1.5805219734713843e-03;
   a172=4.7051470016031818e-03;
-  a104=arg[0]? arg[0][8] : 0;
+  a104=hg_arg0[8];
   a151=(a172*a104);
   a150=6.9798945337190728e-16;
-  a178=arg[0]? arg[0][7] : 0;
+  a178=hg_arg0[7];
   a144=(a150*a178);
   a151=(a151-a144);
   a143=5.6059515512274163e-33;
@@ -7095,10 +7139,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a196=-9.8100000000000005e+00;
   a147=(a196*a009);
   a189=(a189+a147);
-  a147=arg[1]? arg[1][0] : 0;
+  a147=hg_arg1[0];
   a218=(a044*a147);
   a212=(a009*a218);
-  a197=arg[1]? arg[1][1] : 0;
+  a197=hg_arg1[1];
   a221=(a212*a197);
   a222=(a189+a221);
   a223=(a214*a222);
@@ -7147,7 +7191,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235+a236);
   a236=(a022*a230);
   a235=(a235+a236);
-  a236=arg[1]? arg[1][2] : 0;
+  a236=hg_arg1[2];
   a237=(a235*a236);
   a233=(a233-a237);
   a237=(a157*a233);
@@ -7268,7 +7312,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a266=(a244+a266);
   a267=(a031*a266);
   a264=(a264-a267);
-  a267=arg[1]? arg[1][3] : 0;
+  a267=hg_arg1[3];
   a268=(a264*a267);
   a256=(a256+a268);
   a269=(a195*a256);
@@ -7380,7 +7424,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a287=(a287-a289);
   a289=(a036*a045);
   a287=(a287+a289);
-  a289=arg[1]? arg[1][4] : 0;
+  a289=hg_arg1[4];
   a290=(a287*a289);
   a211=(a211-a290);
   a291=(a069*a211);
@@ -7472,7 +7516,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a308=(a288+a308);
   a309=(a178*a308);
   a307=(a307-a309);
-  a309=arg[1]? arg[1][5] : 0;
+  a309=hg_arg1[5];
   a310=(a307*a309);
   a299=(a299+a310);
   a311=(a295*a299);
@@ -8812,27 +8856,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=(a080*a142);
   a081=(a081+a080);
   a074=(a074-a081);
-  a081=arg[5]? arg[5][1] : 0;
+  a081=hg_arg5[1];
   a081=(a081*a060);
-  a080=arg[5]? arg[5][7] : 0;
+  a080=hg_arg5[7];
   a080=(a080*a103);
   a081=(a081+a080);
-  a080=arg[5]? arg[5][13] : 0;
+  a080=hg_arg5[13];
   a080=(a080*a100);
   a081=(a081+a080);
-  a080=arg[5]? arg[5][19] : 0;
+  a080=hg_arg5[19];
   a080=(a080*a099);
   a081=(a081+a080);
-  a080=arg[5]? arg[5][25] : 0;
+  a080=hg_arg5[25];
   a080=(a080*a098);
   a081=(a081+a080);
-  a080=arg[5]? arg[5][31] : 0;
+  a080=hg_arg5[31];
   a080=(a080*a097);
   a081=(a081+a080);
   a081=(a074+a081);
-  a080=arg[4]? arg[4][1] : 0;
+  a080=hg_arg4[1];
   a081=(a081+a080);
-  a080=arg[6]? arg[6][1] : 0;
+  a080=hg_arg6[1];
   a081=(a081+a080);
   a080=(a326*a223);
   a127=(a002*a321);
@@ -8972,27 +9016,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087*a142);
   a088=(a088+a087);
   a075=(a075-a088);
-  a088=arg[5]? arg[5][2] : 0;
+  a088=hg_arg5[2];
   a088=(a088*a060);
-  a087=arg[5]? arg[5][8] : 0;
+  a087=hg_arg5[8];
   a087=(a087*a103);
   a088=(a088+a087);
-  a087=arg[5]? arg[5][14] : 0;
+  a087=hg_arg5[14];
   a087=(a087*a100);
   a088=(a088+a087);
-  a087=arg[5]? arg[5][20] : 0;
+  a087=hg_arg5[20];
   a087=(a087*a099);
   a088=(a088+a087);
-  a087=arg[5]? arg[5][26] : 0;
+  a087=hg_arg5[26];
   a087=(a087*a098);
   a088=(a088+a087);
-  a087=arg[5]? arg[5][32] : 0;
+  a087=hg_arg5[32];
   a087=(a087*a097);
   a088=(a088+a087);
   a088=(a075+a088);
-  a087=arg[4]? arg[4][2] : 0;
+  a087=hg_arg4[2];
   a088=(a088+a087);
-  a087=arg[6]? arg[6][2] : 0;
+  a087=hg_arg6[2];
   a088=(a088+a087);
   a087=(a011*a223);
   a128=(a305*a321);
@@ -9119,27 +9163,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a094*a142);
   a095=(a095+a094);
   a076=(a076-a095);
-  a095=arg[5]? arg[5][3] : 0;
+  a095=hg_arg5[3];
   a095=(a095*a060);
-  a094=arg[5]? arg[5][9] : 0;
+  a094=hg_arg5[9];
   a094=(a094*a103);
   a095=(a095+a094);
-  a094=arg[5]? arg[5][15] : 0;
+  a094=hg_arg5[15];
   a094=(a094*a100);
   a095=(a095+a094);
-  a094=arg[5]? arg[5][21] : 0;
+  a094=hg_arg5[21];
   a094=(a094*a099);
   a095=(a095+a094);
-  a094=arg[5]? arg[5][27] : 0;
+  a094=hg_arg5[27];
   a094=(a094*a098);
   a095=(a095+a094);
-  a094=arg[5]? arg[5][33] : 0;
+  a094=hg_arg5[33];
   a094=(a094*a097);
   a095=(a095+a094);
   a095=(a076+a095);
-  a094=arg[4]? arg[4][3] : 0;
+  a094=hg_arg4[3];
   a095=(a095+a094);
-  a094=arg[6]? arg[6][3] : 0;
+  a094=hg_arg6[3];
   a095=(a095+a094);
   a094=(a128*a223);
   a129=(a037*a203);
@@ -9289,27 +9333,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a101*a142);
   a102=(a102+a101);
   a077=(a077-a102);
-  a102=arg[5]? arg[5][4] : 0;
+  a102=hg_arg5[4];
   a102=(a102*a060);
-  a101=arg[5]? arg[5][10] : 0;
+  a101=hg_arg5[10];
   a101=(a101*a103);
   a102=(a102+a101);
-  a101=arg[5]? arg[5][16] : 0;
+  a101=hg_arg5[16];
   a101=(a101*a100);
   a102=(a102+a101);
-  a101=arg[5]? arg[5][22] : 0;
+  a101=hg_arg5[22];
   a101=(a101*a099);
   a102=(a102+a101);
-  a101=arg[5]? arg[5][28] : 0;
+  a101=hg_arg5[28];
   a101=(a101*a098);
   a102=(a102+a101);
-  a101=arg[5]? arg[5][34] : 0;
+  a101=hg_arg5[34];
   a101=(a101*a097);
   a102=(a102+a101);
   a102=(a077+a102);
-  a101=arg[4]? arg[4][4] : 0;
+  a101=hg_arg4[4];
   a102=(a102+a101);
-  a101=arg[6]? arg[6][4] : 0;
+  a101=hg_arg6[4];
   a102=(a102+a101);
   a101=(a012*a321);
   a130=(a319*a223);
@@ -9480,27 +9524,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a108=(a108*a142);
   a109=(a109+a108);
   a078=(a078-a109);
-  a109=arg[5]? arg[5][5] : 0;
+  a109=hg_arg5[5];
   a109=(a109*a060);
-  a108=arg[5]? arg[5][11] : 0;
+  a108=hg_arg5[11];
   a108=(a108*a103);
   a109=(a109+a108);
-  a108=arg[5]? arg[5][17] : 0;
+  a108=hg_arg5[17];
   a108=(a108*a100);
   a109=(a109+a108);
-  a108=arg[5]? arg[5][23] : 0;
+  a108=hg_arg5[23];
   a108=(a108*a099);
   a109=(a109+a108);
-  a108=arg[5]? arg[5][29] : 0;
+  a108=hg_arg5[29];
   a108=(a108*a098);
   a109=(a109+a108);
-  a108=arg[5]? arg[5][35] : 0;
+  a108=hg_arg5[35];
   a108=(a108*a097);
   a109=(a109+a108);
   a109=(a078+a109);
-  a108=arg[4]? arg[4][5] : 0;
+  a108=hg_arg4[5];
   a109=(a109+a108);
-  a108=arg[6]? arg[6][5] : 0;
+  a108=hg_arg6[5];
   a109=(a109+a108);
   a321=(a323*a321);
   a223=(a215*a223);
@@ -9591,16 +9635,16 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a062-a317);
   a062=(a062/a302);
   a062=(a062+a060);
-  a317=arg[11]? arg[11][0] : 0;
+  a317=hg_arg11[0];
   a090=(a317/a090);
   a206=(a206*a090);
-  a283=arg[11]? arg[11][1] : 0;
+  a283=hg_arg11[1];
   a213=(a213*a090);
   a213=(a283-a213);
   a213=(a213/a226);
   a205=(a205*a213);
   a206=(a206+a205);
-  a205=arg[11]? arg[11][2] : 0;
+  a205=hg_arg11[2];
   a204=(a204*a090);
   a202=(a202*a213);
   a204=(a204+a202);
@@ -9608,7 +9652,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a204/a177);
   a219=(a219*a204);
   a206=(a206+a219);
-  a219=arg[11]? arg[11][3] : 0;
+  a219=hg_arg11[3];
   a151=(a151*a090);
   a200=(a200*a213);
   a151=(a151+a200);
@@ -9618,7 +9662,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a151=(a151/a198);
   a199=(a199*a151);
   a206=(a206+a199);
-  a199=arg[11]? arg[11][4] : 0;
+  a199=hg_arg11[4];
   a084=(a084*a090);
   a173=(a173*a213);
   a084=(a084+a173);
@@ -9630,7 +9674,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084/a110);
   a159=(a159*a084);
   a206=(a206+a159);
-  a159=arg[11]? arg[11][5] : 0;
+  a159=hg_arg11[5];
   a166=(a166*a090);
   a156=(a156*a213);
   a166=(a166+a156);
@@ -9787,7 +9831,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a323=(a109-a323);
   a001=(a001-a323);
   a001=(a001+a317);
-  if (res[0]!=0) res[0][0]=a001;
+  if (hg_res0) hg_res0[0]=a001;
   a216=(a216*a206);
   a248=(a248*a326);
   a216=(a216+a248);
@@ -9802,7 +9846,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a021*a323);
   a216=(a216+a021);
   a216=(a216+a283);
-  if (res[0]!=0) res[0][1]=a216;
+  if (hg_res0) hg_res0[1]=a216;
   a224=(a224*a206);
   a304=(a304*a326);
   a224=(a224+a304);
@@ -9815,7 +9859,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a025=(a025*a323);
   a224=(a224+a025);
   a224=(a224+a205);
-  if (res[0]!=0) res[0][2]=a224;
+  if (hg_res0) hg_res0[2]=a224;
   a086=(a086*a206);
   a290=(a290*a326);
   a086=(a086+a290);
@@ -9828,7 +9872,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=(a007*a323);
   a086=(a086+a007);
   a086=(a086+a219);
-  if (res[0]!=0) res[0][3]=a086;
+  if (hg_res0) hg_res0[3]=a086;
   a029=(a029*a206);
   a160=(a160*a326);
   a029=(a029+a160);
@@ -9841,7 +9885,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034*a323);
   a029=(a029+a034);
   a029=(a029+a199);
-  if (res[0]!=0) res[0][4]=a029;
+  if (hg_res0) hg_res0[4]=a029;
   a054=(a054*a206);
   a315=(a315*a326);
   a054=(a054+a315);
@@ -9854,13 +9898,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043*a323);
   a054=(a054+a043);
   a054=(a054+a159);
-  if (res[0]!=0) res[0][5]=a054;
-  if (res[1]!=0) res[1][0]=a001;
-  if (res[1]!=0) res[1][1]=a216;
-  if (res[1]!=0) res[1][2]=a224;
-  if (res[1]!=0) res[1][3]=a086;
-  if (res[1]!=0) res[1][4]=a029;
-  if (res[1]!=0) res[1][5]=a054;
+  if (hg_res0) hg_res0[5]=a054;
+  if (hg_res1) hg_res1[0]=a001;
+  if (hg_res1) hg_res1[1]=a216;
+  if (hg_res1) hg_res1[2]=a224;
+  if (hg_res1) hg_res1[3]=a086;
+  if (hg_res1) hg_res1[4]=a029;
+  if (hg_res1) hg_res1[5]=a054;
   a214=(a214*a189);
   a054=(a018*a162);
   a029=(a019*a189);
@@ -10124,45 +10168,45 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=6.0448557492084672e-02;
   a201=(a201*a147);
   a028=(a028-a201);
-  if (res[2]!=0) res[2][0]=a028;
+  if (hg_res2) hg_res2[0]=a028;
   a028=4.4406095911441987e+00;
   a028=(a028*a197);
   a214=(a214-a028);
-  if (res[2]!=0) res[2][1]=a214;
+  if (hg_res2) hg_res2[1]=a214;
   a214=1.8403103818386586e+00;
   a214=(a214*a236);
   a032=(a032-a214);
-  if (res[2]!=0) res[2][2]=a032;
+  if (hg_res2) hg_res2[2]=a032;
   a032=1.9409500695163198e-02;
   a032=(a032*a267);
   a043=(a043-a032);
-  if (res[2]!=0) res[2][3]=a043;
+  if (hg_res2) hg_res2[3]=a043;
   a043=6.1716529698537503e-01;
   a043=(a043*a289);
   a190=(a190-a043);
-  if (res[2]!=0) res[2][4]=a190;
+  if (hg_res2) hg_res2[4]=a190;
   a190=1.5552887283446327e-02;
   a190=(a190*a309);
   a175=(a175-a190);
-  if (res[2]!=0) res[2][5]=a175;
-  if (res[3]!=0) res[3][0]=a062;
-  if (res[3]!=0) res[3][1]=a081;
-  if (res[3]!=0) res[3][2]=a088;
-  if (res[3]!=0) res[3][3]=a095;
-  if (res[3]!=0) res[3][4]=a102;
-  if (res[3]!=0) res[3][5]=a109;
-  if (res[4]!=0) res[4][0]=a059;
-  if (res[4]!=0) res[4][1]=a074;
-  if (res[4]!=0) res[4][2]=a075;
-  if (res[4]!=0) res[4][3]=a076;
-  if (res[4]!=0) res[4][4]=a077;
-  if (res[4]!=0) res[4][5]=a078;
-  if (res[5]!=0) res[5][0]=a060;
-  if (res[5]!=0) res[5][1]=a103;
-  if (res[5]!=0) res[5][2]=a100;
-  if (res[5]!=0) res[5][3]=a099;
-  if (res[5]!=0) res[5][4]=a098;
-  if (res[5]!=0) res[5][5]=a097;
+  if (hg_res2) hg_res2[5]=a175;
+  if (hg_res3) hg_res3[0]=a062;
+  if (hg_res3) hg_res3[1]=a081;
+  if (hg_res3) hg_res3[2]=a088;
+  if (hg_res3) hg_res3[3]=a095;
+  if (hg_res3) hg_res3[4]=a102;
+  if (hg_res3) hg_res3[5]=a109;
+  if (hg_res4) hg_res4[0]=a059;
+  if (hg_res4) hg_res4[1]=a074;
+  if (hg_res4) hg_res4[2]=a075;
+  if (hg_res4) hg_res4[3]=a076;
+  if (hg_res4) hg_res4[4]=a077;
+  if (hg_res4) hg_res4[5]=a078;
+  if (hg_res5) hg_res5[0]=a060;
+  if (hg_res5) hg_res5[1]=a103;
+  if (hg_res5) hg_res5[2]=a100;
+  if (hg_res5) hg_res5[3]=a099;
+  if (hg_res5) hg_res5[4]=a098;
+  if (hg_res5) hg_res5[5]=a097;
   a097=(1./a302);
   a097=casadi_sq(a097);
   a279=(a279/a302);
@@ -10205,7 +10249,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a212=(a212/a042);
   a302=casadi_sq(a212);
   a097=(a097+a302);
-  if (res[6]!=0) res[6][0]=a097;
+  if (hg_res6) hg_res6[0]=a097;
   a251=(a251/a127);
   a251=(a251/a240);
   a097=(a251*a276);
@@ -10235,7 +10279,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a229=(a229/a042);
   a302=(a229*a212);
   a097=(a097+a302);
-  if (res[6]!=0) res[6][1]=a097;
+  if (hg_res6) hg_res6[1]=a097;
   a217=(a217/a240);
   a217=(a217/a234);
   a097=(a217*a241);
@@ -10255,7 +10299,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235/a042);
   a098=(a235*a212);
   a097=(a097+a098);
-  if (res[6]!=0) res[6][2]=a097;
+  if (hg_res6) hg_res6[2]=a097;
   a314=(a314/a234);
   a314=(a314/a057);
   a097=(a314*a250);
@@ -10267,16 +10311,16 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a273=(a273/a042);
   a099=(a273*a212);
   a097=(a097+a099);
-  if (res[6]!=0) res[6][3]=a097;
+  if (hg_res6) hg_res6[3]=a097;
   a130=(a130/a057);
   a130=(a130/a042);
   a097=(a130*a212);
   a099=(a250/a057);
   a097=(a097-a099);
-  if (res[6]!=0) res[6][4]=a097;
+  if (hg_res6) hg_res6[4]=a097;
   a097=(a212/a042);
   a097=(-a097);
-  if (res[6]!=0) res[6][5]=a097;
+  if (hg_res6) hg_res6[5]=a097;
   a276=(a276*a251);
   a276=(a276-a279);
   a279=(a241*a230);
@@ -10285,7 +10329,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a276=(a276+a279);
   a279=(a212*a229);
   a276=(a276+a279);
-  if (res[6]!=0) res[6][6]=a276;
+  if (hg_res6) hg_res6[6]=a276;
   a127=(1./a127);
   a127=casadi_sq(a127);
   a276=casadi_sq(a251);
@@ -10296,7 +10340,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a127+a276);
   a276=casadi_sq(a229);
   a127=(a127+a276);
-  if (res[6]!=0) res[6][7]=a127;
+  if (hg_res6) hg_res6[7]=a127;
   a127=(a217*a230);
   a251=(a251/a240);
   a127=(a127-a251);
@@ -10304,34 +10348,34 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a127+a276);
   a276=(a235*a229);
   a127=(a127+a276);
-  if (res[6]!=0) res[6][8]=a127;
+  if (hg_res6) hg_res6[8]=a127;
   a127=(a314*a237);
   a276=(a230/a234);
   a127=(a127-a276);
   a279=(a273*a229);
   a127=(a127+a279);
-  if (res[6]!=0) res[6][9]=a127;
+  if (hg_res6) hg_res6[9]=a127;
   a127=(a130*a229);
   a279=(a237/a057);
   a127=(a127-a279);
-  if (res[6]!=0) res[6][10]=a127;
+  if (hg_res6) hg_res6[10]=a127;
   a127=(a229/a042);
   a127=(-a127);
-  if (res[6]!=0) res[6][11]=a127;
+  if (hg_res6) hg_res6[11]=a127;
   a241=(a241*a217);
   a241=(a241-a302);
   a302=(a250*a299);
   a241=(a241+a302);
   a302=(a212*a235);
   a241=(a241+a302);
-  if (res[6]!=0) res[6][12]=a241;
+  if (hg_res6) hg_res6[12]=a241;
   a230=(a230*a217);
   a230=(a230-a251);
   a251=(a237*a299);
   a230=(a230+a251);
   a251=(a229*a235);
   a230=(a230+a251);
-  if (res[6]!=0) res[6][13]=a230;
+  if (hg_res6) hg_res6[13]=a230;
   a240=(1./a240);
   a240=casadi_sq(a240);
   a230=casadi_sq(a217);
@@ -10340,77 +10384,77 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a240=(a240+a230);
   a230=casadi_sq(a235);
   a240=(a240+a230);
-  if (res[6]!=0) res[6][14]=a240;
+  if (hg_res6) hg_res6[14]=a240;
   a240=(a314*a299);
   a217=(a217/a234);
   a240=(a240-a217);
   a230=(a273*a235);
   a240=(a240+a230);
-  if (res[6]!=0) res[6][15]=a240;
+  if (hg_res6) hg_res6[15]=a240;
   a240=(a130*a235);
   a230=(a299/a057);
   a240=(a240-a230);
-  if (res[6]!=0) res[6][16]=a240;
+  if (hg_res6) hg_res6[16]=a240;
   a240=(a235/a042);
   a240=(-a240);
-  if (res[6]!=0) res[6][17]=a240;
+  if (hg_res6) hg_res6[17]=a240;
   a250=(a250*a314);
   a250=(a250-a098);
   a098=(a212*a273);
   a250=(a250+a098);
-  if (res[6]!=0) res[6][18]=a250;
+  if (hg_res6) hg_res6[18]=a250;
   a237=(a237*a314);
   a237=(a237-a276);
   a276=(a229*a273);
   a237=(a237+a276);
-  if (res[6]!=0) res[6][19]=a237;
+  if (hg_res6) hg_res6[19]=a237;
   a299=(a299*a314);
   a299=(a299-a217);
   a217=(a235*a273);
   a299=(a299+a217);
-  if (res[6]!=0) res[6][20]=a299;
+  if (hg_res6) hg_res6[20]=a299;
   a234=(1./a234);
   a234=casadi_sq(a234);
   a299=casadi_sq(a314);
   a234=(a234+a299);
   a299=casadi_sq(a273);
   a234=(a234+a299);
-  if (res[6]!=0) res[6][21]=a234;
+  if (hg_res6) hg_res6[21]=a234;
   a234=(a130*a273);
   a314=(a314/a057);
   a234=(a234-a314);
-  if (res[6]!=0) res[6][22]=a234;
+  if (hg_res6) hg_res6[22]=a234;
   a234=(a273/a042);
   a234=(-a234);
-  if (res[6]!=0) res[6][23]=a234;
+  if (hg_res6) hg_res6[23]=a234;
   a212=(a212*a130);
   a212=(a212-a099);
-  if (res[6]!=0) res[6][24]=a212;
+  if (hg_res6) hg_res6[24]=a212;
   a229=(a229*a130);
   a229=(a229-a279);
-  if (res[6]!=0) res[6][25]=a229;
+  if (hg_res6) hg_res6[25]=a229;
   a235=(a235*a130);
   a235=(a235-a230);
-  if (res[6]!=0) res[6][26]=a235;
+  if (hg_res6) hg_res6[26]=a235;
   a273=(a273*a130);
   a273=(a273-a314);
-  if (res[6]!=0) res[6][27]=a273;
+  if (hg_res6) hg_res6[27]=a273;
   a057=(1./a057);
   a057=casadi_sq(a057);
   a273=casadi_sq(a130);
   a057=(a057+a273);
-  if (res[6]!=0) res[6][28]=a057;
+  if (hg_res6) hg_res6[28]=a057;
   a130=(a130/a042);
   a130=(-a130);
-  if (res[6]!=0) res[6][29]=a130;
-  if (res[6]!=0) res[6][30]=a097;
-  if (res[6]!=0) res[6][31]=a127;
-  if (res[6]!=0) res[6][32]=a240;
-  if (res[6]!=0) res[6][33]=a234;
-  if (res[6]!=0) res[6][34]=a130;
+  if (hg_res6) hg_res6[29]=a130;
+  if (hg_res6) hg_res6[30]=a097;
+  if (hg_res6) hg_res6[31]=a127;
+  if (hg_res6) hg_res6[32]=a240;
+  if (hg_res6) hg_res6[33]=a234;
+  if (hg_res6) hg_res6[34]=a130;
   a042=(1./a042);
   a042=casadi_sq(a042);
-  if (res[6]!=0) res[6][35]=a042;
+  if (hg_res6) hg_res6[35]=a042;
   a042=casadi_fabs(a118);
   a089=casadi_fabs(a089);
   a042=casadi_fmax(a042,a089);
@@ -10481,7 +10525,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163/a079);
   a096=casadi_fmin(a096,a163);
   a118=casadi_fmin(a118,a096);
-  if (res[7]!=0) res[7][0]=a118;
+  if (hg_res7) hg_res7[0]=a118;
   a118=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a096=0.;
   a163=(a061*a116);
@@ -10701,7 +10745,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a134/a105);
   a096=casadi_fmax(a096,a134);
   a118=(a118-a096);
-  if (res[8]!=0) res[8][0]=a118;
+  if (hg_res8) hg_res8[0]=a118;
   return 0;
 }
 
@@ -10817,6 +10861,9 @@ CASADI_SYMBOL_EXPORT int jaco_plane_decoupled_control_work_bytes(casadi_int *sz_
 
 /* jaco_plane_decoupled_control_safe:(q[9],q_dot[6])->(tau_safe[6]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -10825,10 +10872,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54;
   a00=4.8966386501092529e-12;
   a01=-2.0443499999999998e-01;
-  a02=arg[0]? arg[0][2] : 0;
+  a02=hg_arg0[2];
   a03=cos(a02);
   a04=2.0289346807512036e-12;
-  a05=arg[0]? arg[0][0] : 0;
+  a05=hg_arg0[0];
   a06=(a04*a05);
   a07=(a03*a06);
   a08=-2.0682310711021442e-13;
@@ -10837,7 +10884,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=sin(a02);
   a11=(a10*a02);
   a09=(a09+a11);
-  a11=arg[0]? arg[0][1] : 0;
+  a11=hg_arg0[1];
   a04=(a04*a11);
   a09=(a09*a04);
   a07=(a07+a09);
@@ -10846,12 +10893,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07+a11);
   a11=(a01*a07);
   a12=2.0682310711021444e-13;
-  a13=arg[0]? arg[0][3] : 0;
+  a13=hg_arg0[3];
   a14=cos(a13);
   a15=(a12*a14);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=-2.5091479981899999e-02;
-  a18=arg[0]? arg[0][4] : 0;
+  a18=hg_arg0[4];
   a19=(a08*a18);
   a20=(a10*a16);
   a19=(a19+a20);
@@ -10889,7 +10936,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a16*a23);
   a04=(a04+a24);
   a24=(a17*a04);
-  a25=arg[0]? arg[0][6] : 0;
+  a25=hg_arg0[6];
   a26=cos(a25);
   a27=(a08*a26);
   a25=sin(a25);
@@ -10925,9 +10972,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(a36+a38);
   a38=(a35*a36);
   a34=(a34-a38);
-  a38=arg[0]? arg[0][7] : 0;
+  a38=hg_arg0[7];
   a39=-6.5009102646963704e-02;
-  a40=arg[0]? arg[0][8] : 0;
+  a40=hg_arg0[8];
   a41=(a27*a30);
   a42=(a26*a04);
   a41=(a41-a42);
@@ -11175,35 +11222,35 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01*a05);
   a00=(a00-a01);
   a01=6.0448557492084672e-02;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a01=(a01*a05);
   a00=(a00-a01);
-  if (res[0]!=0) res[0][0]=a00;
+  if (hg_res0) hg_res0[0]=a00;
   a00=4.4406095911441987e+00;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a00=(a00*a01);
   a11=(a11-a00);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.8403103818386586e+00;
-  a00=arg[1]? arg[1][2] : 0;
+  a00=hg_arg1[2];
   a11=(a11*a00);
   a19=(a19-a11);
-  if (res[0]!=0) res[0][2]=a19;
+  if (hg_res0) hg_res0[2]=a19;
   a19=1.9409500695163198e-02;
-  a11=arg[1]? arg[1][3] : 0;
+  a11=hg_arg1[3];
   a19=(a19*a11);
   a34=(a34-a19);
-  if (res[0]!=0) res[0][3]=a34;
+  if (hg_res0) hg_res0[3]=a34;
   a34=6.1716529698537503e-01;
-  a19=arg[1]? arg[1][4] : 0;
+  a19=hg_arg1[4];
   a34=(a34*a19);
   a44=(a44-a34);
-  if (res[0]!=0) res[0][4]=a44;
+  if (hg_res0) hg_res0[4]=a44;
   a44=1.5552887283446327e-02;
-  a34=arg[1]? arg[1][5] : 0;
+  a34=hg_arg1[5];
   a44=(a44*a34);
   a47=(a47-a44);
-  if (res[0]!=0) res[0][5]=a47;
+  if (hg_res0) hg_res0[5]=a47;
   return 0;
 }
 
@@ -11288,6 +11335,9 @@ CASADI_SYMBOL_EXPORT int jaco_plane_decoupled_control_safe_work_bytes(casadi_int
 
 #include "jaco_plane.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -11334,22 +11384,67 @@ CASADI_SYMBOL_EXPORT int jaco_plane_decoupled_control_safe_work_bytes(casadi_int
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int jaco_plane_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t jaco_plane_bits;
+#else
+typedef uint64_t jaco_plane_bits;
+#endif
+typedef char jaco_plane_bits_match[sizeof(jaco_plane_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int jaco_plane_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below JACO_PLANE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int jaco_plane_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < JACO_PLANE_TINY_INPUT;
-  return any;
+/* One entry of jaco_plane_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void jaco_plane_scan1(const unsigned char* b, jaco_plane_bits* hi, jaco_plane_bits* lo) {
+  jaco_plane_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (jaco_plane_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (jaco_plane_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for jaco_plane_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   JACO_PLANE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < JACO_PLANE_TINY_INPUT, on the bits (docs/performance.md). */
+static int jaco_plane_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = JACO_PLANE_TINY_INPUT;
+  jaco_plane_bits m_inf, m_tiny, hi = 0, lo = (jaco_plane_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (jaco_plane_bits)(m_inf << 1);
+  m_tiny = (jaco_plane_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    jaco_plane_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    jaco_plane_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    jaco_plane_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    jaco_plane_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) jaco_plane_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (jaco_plane_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below JACO_PLANE_TINY_INPUT in magnitude set to 0. */
@@ -11371,32 +11466,43 @@ static int jaco_plane_unit_pairs(const casadi_real* q) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int jaco_plane_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int jaco_plane_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!jaco_plane_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -11478,11 +11584,17 @@ static void jaco_plane_dynamics_zero(jaco_plane_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char jaco_plane_dynamics_in_dense[sizeof(jaco_plane_dynamics_in) == 15 * sizeof(casadi_real) ? 1 : -1];
+typedef char jaco_plane_dynamics_out_dense[sizeof(jaco_plane_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int jaco_plane_dynamics_eval(const jaco_plane_dynamics_in* in, jaco_plane_dynamics_out* out, jaco_plane_dynamics_workspace* work) {
+  int scan;
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
-  if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6)) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
-  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = jaco_plane_scan(in, 15);  /* every input, one pass */
+  if (scan < 0) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     jaco_plane_flush(work->flushed.q, 9);
     jaco_plane_flush(work->flushed.q_dot, 6);
@@ -11498,7 +11610,7 @@ int jaco_plane_dynamics_eval(const jaco_plane_dynamics_in* in, jaco_plane_dynami
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (jaco_plane_dynamics(work->arg, work->res, work->iw, work->w, 0)) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_EVAL_FAILED; }
-  if (!jaco_plane_finite(out->M, 36) || !jaco_plane_finite(out->h, 6) || !jaco_plane_finite(out->g, 6) || !jaco_plane_finite(out->oMf, 16) || !jaco_plane_finite(out->J, 36) || !jaco_plane_finite(out->J_dot_q_dot, 6)) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!jaco_plane_finite(out, 106)) { jaco_plane_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return JACO_PLANE_STATUS_OK;
 }
 
@@ -11535,11 +11647,17 @@ static void jaco_plane_inverse_dynamics_zero(jaco_plane_inverse_dynamics_out* ou
   for (k = 0; k < 6; ++k) out->tau[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char jaco_plane_inverse_dynamics_in_dense[sizeof(jaco_plane_inverse_dynamics_in) == 21 * sizeof(casadi_real) ? 1 : -1];
+typedef char jaco_plane_inverse_dynamics_out_dense[sizeof(jaco_plane_inverse_dynamics_out) == 6 * sizeof(casadi_real) ? 1 : -1];
+
 int jaco_plane_inverse_dynamics_eval(const jaco_plane_inverse_dynamics_in* in, jaco_plane_inverse_dynamics_out* out, jaco_plane_inverse_dynamics_workspace* work) {
+  int scan;
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
-  if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6) || !jaco_plane_finite(in->q_ddot, 6)) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
-  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6) || jaco_plane_tiny(in->q_ddot, 6)) {  /* read as 0 */
+  scan = jaco_plane_scan(in, 21);  /* every input, one pass */
+  if (scan < 0) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     jaco_plane_flush(work->flushed.q, 9);
     jaco_plane_flush(work->flushed.q_dot, 6);
@@ -11552,7 +11670,7 @@ int jaco_plane_inverse_dynamics_eval(const jaco_plane_inverse_dynamics_in* in, j
   work->arg[2] = in->q_ddot;
   work->res[0] = out->tau;
   if (jaco_plane_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_EVAL_FAILED; }
-  if (!jaco_plane_finite(out->tau, 6)) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!jaco_plane_finite(out, 6)) { jaco_plane_inverse_dynamics_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return JACO_PLANE_STATUS_OK;
 }
 
@@ -11593,12 +11711,18 @@ static void jaco_plane_contact_zero(jaco_plane_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char jaco_plane_contact_in_dense[sizeof(jaco_plane_contact_in) == 21 * sizeof(casadi_real) ? 1 : -1];
+typedef char jaco_plane_contact_out_dense[sizeof(jaco_plane_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int jaco_plane_contact_eval(const jaco_plane_contact_in* in, jaco_plane_contact_out* out, jaco_plane_contact_workspace* work) {
+  int scan;
   int status = JACO_PLANE_STATUS_OK;
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
-  if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6) || !jaco_plane_finite(in->v_e, 6)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
-  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6) || jaco_plane_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = jaco_plane_scan(in, 21);  /* every input, one pass */
+  if (scan < 0) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     jaco_plane_flush(work->flushed.q, 9);
     jaco_plane_flush(work->flushed.q_dot, 6);
@@ -11616,7 +11740,7 @@ int jaco_plane_contact_eval(const jaco_plane_contact_in* in, jaco_plane_contact_
   work->res[4] = out->pivot_ratio;
   if (jaco_plane_contact(work->arg, work->res, work->iw, work->w, 0)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!jaco_plane_finite(out->N, 18) || !jaco_plane_finite(out->T, 18) || !jaco_plane_finite(out->T_dot_beta, 6) || !jaco_plane_finite(out->theta, 6) || !jaco_plane_finite(out->pivot_ratio, 1)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!jaco_plane_finite(out, 49)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < JACO_PLANE_STATUS_NEAR_SINGULAR) status = JACO_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -11692,12 +11816,18 @@ static int jaco_plane_decoupled_control_refuse(const jaco_plane_decoupled_contro
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char jaco_plane_decoupled_control_in_dense[sizeof(jaco_plane_decoupled_control_in) == 189 * sizeof(casadi_real) ? 1 : -1];
+typedef char jaco_plane_decoupled_control_out_dense[sizeof(jaco_plane_decoupled_control_out) == 74 * sizeof(casadi_real) ? 1 : -1];
+
 int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in, jaco_plane_decoupled_control_out* out, jaco_plane_decoupled_control_workspace* work) {
+  int scan;
   int status = JACO_PLANE_STATUS_OK;
   if (!out) return JACO_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { jaco_plane_decoupled_control_zero(out); return JACO_PLANE_STATUS_NULL_POINTER; }
-  if (!jaco_plane_finite(in->q, 9) || !jaco_plane_finite(in->q_dot, 6) || !jaco_plane_finite(in->N, 18) || !jaco_plane_finite(in->T, 18) || !jaco_plane_finite(in->T_dot_beta, 6) || !jaco_plane_finite(in->Phi_e, 36) || !jaco_plane_finite(in->b_e, 6) || !jaco_plane_finite(in->A, 36) || !jaco_plane_finite(in->B, 36) || !jaco_plane_finite(in->theta_dot_prime_u, 6) || !jaco_plane_finite(in->f_c_u, 6) || !jaco_plane_finite(in->tau_0, 6)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_NONFINITE_INPUT);
-  if (jaco_plane_tiny(in->q, 9) || jaco_plane_tiny(in->q_dot, 6) || jaco_plane_tiny(in->N, 18) || jaco_plane_tiny(in->T, 18) || jaco_plane_tiny(in->T_dot_beta, 6) || jaco_plane_tiny(in->Phi_e, 36) || jaco_plane_tiny(in->b_e, 6) || jaco_plane_tiny(in->A, 36) || jaco_plane_tiny(in->B, 36) || jaco_plane_tiny(in->theta_dot_prime_u, 6) || jaco_plane_tiny(in->f_c_u, 6) || jaco_plane_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = jaco_plane_scan(in, 189);  /* every input, one pass */
+  if (scan < 0) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     jaco_plane_flush(work->flushed.q, 9);
     jaco_plane_flush(work->flushed.q_dot, 6);
@@ -11741,7 +11871,7 @@ int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in,
   if (jaco_plane_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!jaco_plane_finite(out->tau, 6) || !jaco_plane_finite(out->tau_unsaturated, 6) || !jaco_plane_finite(out->tau_safe, 6) || !jaco_plane_finite(out->f, 6) || !jaco_plane_finite(out->theta_dot_prime_cmd, 6) || !jaco_plane_finite(out->f_c_cmd, 6) || !jaco_plane_finite(out->Lambda_0, 36) || !jaco_plane_finite(out->pivot_ratio, 1) || !jaco_plane_finite(out->orthogonality, 1)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_NONFINITE_OUTPUT);
+  if (!jaco_plane_finite(out, 74)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < JACO_PLANE_STATUS_NEAR_SINGULAR) status = JACO_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

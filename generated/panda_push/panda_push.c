@@ -155,7 +155,18 @@ static const casadi_int casadi_s7[3] = {5, 1, 1};
 static const casadi_int casadi_s8[3] = {6, 6, 1};
 
 /* panda_push_dynamics:(q[7],q_dot[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -174,23 +185,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a168, a169, a170, a171, a172, a173, a174, a175, a176, a177, a178, a179;
   casadi_real a180, a181, a182, a183, a184, a185, a186, a187, a188;
   a000=9.2131637772112241e-03;
-  a001=arg[0]? arg[0][1] : 0;
+  a001=hg_arg0[1];
   a002=sin(a001);
   a003=8.5035116240215498e-03;
-  a004=arg[0]? arg[0][2] : 0;
+  a004=hg_arg0[2];
   a005=cos(a004);
   a006=5.6494926014070829e-02;
-  a007=arg[0]? arg[0][3] : 0;
+  a007=hg_arg0[3];
   a008=cos(a007);
   a009=6.7677270250859886e-02;
-  a010=arg[0]? arg[0][4] : 0;
+  a010=hg_arg0[4];
   a011=cos(a010);
   a012=3.9427570958035521e-02;
-  a013=arg[0]? arg[0][5] : 0;
+  a013=hg_arg0[5];
   a014=cos(a013);
   a015=2.4804603581707906e-03;
   a016=3.1633343190949584e-02;
-  a017=arg[0]? arg[0][6] : 0;
+  a017=hg_arg0[6];
   a018=cos(a017);
   a019=(a016*a018);
   a020=3.9139128168424792e-04;
@@ -585,7 +596,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111*a001);
   a094=(a094+a111);
   a000=(a000+a094);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a000=1.0261101821008169e-02;
   a088=(a088*a004);
   a029=(a029*a005);
@@ -605,11 +616,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a001*a046);
   a088=(a088+a046);
   a088=(-a088);
-  if (res[0]!=0) res[0][1]=a088;
+  if (hg_res0) hg_res0[1]=a088;
   a046=(a001*a058);
   a103=(a002*a103);
   a046=(a046-a103);
-  if (res[0]!=0) res[0][2]=a046;
+  if (hg_res0) hg_res0[2]=a046;
   a103=(a001*a048);
   a023=(a005*a025);
   a030=(a032+a030);
@@ -621,7 +632,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023-a079);
   a023=(a002*a023);
   a103=(a103-a023);
-  if (res[0]!=0) res[0][3]=a103;
+  if (hg_res0) hg_res0[3]=a103;
   a078=(a078-a075);
   a075=(a068*a078);
   a036=(a036+a075);
@@ -653,7 +664,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023-a026);
   a023=(a002*a023);
   a079=(a079-a023);
-  if (res[0]!=0) res[0][4]=a079;
+  if (hg_res0) hg_res0[4]=a079;
   a023=(a011*a039);
   a026=(a010*a055);
   a023=(a023+a026);
@@ -702,7 +713,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069+a026);
   a069=(a002*a069);
   a083=(a083-a069);
-  if (res[0]!=0) res[0][5]=a083;
+  if (hg_res0) hg_res0[5]=a083;
   a069=(a014*a034);
   a026=-6.6841519673609458e-03;
   a039=-2.0344399586617969e-03;
@@ -766,8 +777,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a039);
   a026=(a002*a026);
   a117=(a117-a026);
-  if (res[0]!=0) res[0][6]=a117;
-  if (res[0]!=0) res[0][7]=a088;
+  if (hg_res0) hg_res0[6]=a117;
+  if (hg_res0) hg_res0[7]=a088;
   a088=2.6534991901690206e-02;
   a082=(a004*a082);
   a091=(a005*a091);
@@ -781,21 +792,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=(a082-a105);
   a082=(a082-a104);
   a082=(a088+a082);
-  if (res[0]!=0) res[0][8]=a082;
+  if (hg_res0) hg_res0[8]=a082;
   a070=(a004*a070);
   a047=(a005*a047);
   a070=(a070+a047);
   a093=(a093+a067);
   a093=(a101*a093);
   a070=(a070+a093);
-  if (res[0]!=0) res[0][9]=a070;
+  if (hg_res0) hg_res0[9]=a070;
   a025=(a004*a025);
   a030=(a005*a030);
   a025=(a025-a030);
   a066=(a005*a066);
   a066=(a101*a066);
   a025=(a025+a066);
-  if (res[0]!=0) res[0][10]=a025;
+  if (hg_res0) hg_res0[10]=a025;
   a036=(a004*a036);
   a065=(a005*a065);
   a036=(a036+a065);
@@ -804,7 +815,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a078-a057);
   a078=(a101*a078);
   a036=(a036-a078);
-  if (res[0]!=0) res[0][11]=a036;
+  if (hg_res0) hg_res0[11]=a036;
   a023=(a004*a023);
   a043=(a005*a043);
   a023=(a023-a043);
@@ -813,7 +824,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111-a064);
   a111=(a101*a111);
   a023=(a023-a111);
-  if (res[0]!=0) res[0][12]=a023;
+  if (hg_res0) hg_res0[12]=a023;
   a041=(a004*a041);
   a069=(a005*a069);
   a041=(a041-a069);
@@ -822,47 +833,47 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a056=(a056+a115);
   a056=(a101*a056);
   a041=(a041-a056);
-  if (res[0]!=0) res[0][13]=a041;
-  if (res[0]!=0) res[0][14]=a046;
-  if (res[0]!=0) res[0][15]=a070;
-  if (res[0]!=0) res[0][16]=a058;
-  if (res[0]!=0) res[0][17]=a048;
-  if (res[0]!=0) res[0][18]=a075;
-  if (res[0]!=0) res[0][19]=a100;
-  if (res[0]!=0) res[0][20]=a116;
-  if (res[0]!=0) res[0][21]=a103;
-  if (res[0]!=0) res[0][22]=a025;
-  if (res[0]!=0) res[0][23]=a048;
-  if (res[0]!=0) res[0][24]=a032;
-  if (res[0]!=0) res[0][25]=a094;
-  if (res[0]!=0) res[0][26]=a113;
-  if (res[0]!=0) res[0][27]=a118;
-  if (res[0]!=0) res[0][28]=a079;
-  if (res[0]!=0) res[0][29]=a036;
-  if (res[0]!=0) res[0][30]=a075;
-  if (res[0]!=0) res[0][31]=a094;
-  if (res[0]!=0) res[0][32]=a022;
-  if (res[0]!=0) res[0][33]=a019;
-  if (res[0]!=0) res[0][34]=a034;
-  if (res[0]!=0) res[0][35]=a083;
-  if (res[0]!=0) res[0][36]=a023;
-  if (res[0]!=0) res[0][37]=a100;
-  if (res[0]!=0) res[0][38]=a113;
-  if (res[0]!=0) res[0][39]=a019;
-  if (res[0]!=0) res[0][40]=a055;
-  if (res[0]!=0) res[0][41]=a051;
-  if (res[0]!=0) res[0][42]=a117;
-  if (res[0]!=0) res[0][43]=a041;
-  if (res[0]!=0) res[0][44]=a116;
-  if (res[0]!=0) res[0][45]=a118;
-  if (res[0]!=0) res[0][46]=a034;
-  if (res[0]!=0) res[0][47]=a051;
-  if (res[0]!=0) res[0][48]=a038;
+  if (hg_res0) hg_res0[13]=a041;
+  if (hg_res0) hg_res0[14]=a046;
+  if (hg_res0) hg_res0[15]=a070;
+  if (hg_res0) hg_res0[16]=a058;
+  if (hg_res0) hg_res0[17]=a048;
+  if (hg_res0) hg_res0[18]=a075;
+  if (hg_res0) hg_res0[19]=a100;
+  if (hg_res0) hg_res0[20]=a116;
+  if (hg_res0) hg_res0[21]=a103;
+  if (hg_res0) hg_res0[22]=a025;
+  if (hg_res0) hg_res0[23]=a048;
+  if (hg_res0) hg_res0[24]=a032;
+  if (hg_res0) hg_res0[25]=a094;
+  if (hg_res0) hg_res0[26]=a113;
+  if (hg_res0) hg_res0[27]=a118;
+  if (hg_res0) hg_res0[28]=a079;
+  if (hg_res0) hg_res0[29]=a036;
+  if (hg_res0) hg_res0[30]=a075;
+  if (hg_res0) hg_res0[31]=a094;
+  if (hg_res0) hg_res0[32]=a022;
+  if (hg_res0) hg_res0[33]=a019;
+  if (hg_res0) hg_res0[34]=a034;
+  if (hg_res0) hg_res0[35]=a083;
+  if (hg_res0) hg_res0[36]=a023;
+  if (hg_res0) hg_res0[37]=a100;
+  if (hg_res0) hg_res0[38]=a113;
+  if (hg_res0) hg_res0[39]=a019;
+  if (hg_res0) hg_res0[40]=a055;
+  if (hg_res0) hg_res0[41]=a051;
+  if (hg_res0) hg_res0[42]=a117;
+  if (hg_res0) hg_res0[43]=a041;
+  if (hg_res0) hg_res0[44]=a116;
+  if (hg_res0) hg_res0[45]=a118;
+  if (hg_res0) hg_res0[46]=a034;
+  if (hg_res0) hg_res0[47]=a051;
+  if (hg_res0) hg_res0[48]=a038;
   a051=2.2180472489699999e-02;
   a034=(a051*a001);
-  a118=arg[1]? arg[1][0] : 0;
+  a118=hg_arg1[0];
   a116=(a002*a118);
-  a041=arg[1]? arg[1][1] : 0;
+  a041=hg_arg1[1];
   a117=(a116*a041);
   a055=(a107*a117);
   a118=(a001*a118);
@@ -897,7 +908,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a101*a116);
   a025=(a004*a048);
   a032=(a032+a025);
-  a025=arg[1]? arg[1][2] : 0;
+  a025=hg_arg1[2];
   a103=(a032*a025);
   a036=(a036+a103);
   a058=(a102*a036);
@@ -955,7 +966,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a008*a111);
   a057=(a007*a069);
   a078=(a078-a057);
-  a057=arg[1]? arg[1][3] : 0;
+  a057=hg_arg1[3];
   a065=(a078*a057);
   a056=(a056+a065);
   a065=(a009*a056);
@@ -1063,7 +1074,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=(a099+a133);
   a134=(a011*a133);
   a132=(a132-a134);
-  a134=arg[1]? arg[1][4] : 0;
+  a134=hg_arg1[4];
   a135=(a132*a134);
   a128=(a128+a135);
   a136=(a021*a128);
@@ -1146,7 +1157,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a014*a132);
   a149=(a013*a138);
   a130=(a130+a149);
-  a149=arg[1]? arg[1][5] : 0;
+  a149=hg_arg1[5];
   a150=(a130*a149);
   a148=(a148-a150);
   a151=(a077*a148);
@@ -1220,7 +1231,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a018*a158);
   a164=(a017*a155);
   a162=(a162-a164);
-  a164=arg[1]? arg[1][6] : 0;
+  a164=hg_arg1[6];
   a165=(a162*a164);
   a157=(a157+a165);
   a165=(a016*a157);
@@ -1792,7 +1803,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a001*a044);
   a055=(a055+a044);
   a055=(-a055);
-  if (res[1]!=0) res[1][0]=a055;
+  if (hg_res1) hg_res1[0]=a055;
   a055=-1.8226700140319999e-01;
   a055=(a055*a002);
   a044=-1.9933866692460001e-02;
@@ -1815,12 +1826,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a101*a123);
   a058=(a058-a123);
   a029=(a029+a058);
-  if (res[1]!=0) res[1][1]=a029;
-  if (res[1]!=0) res[1][2]=a036;
-  if (res[1]!=0) res[1][3]=a109;
-  if (res[1]!=0) res[1][4]=a072;
-  if (res[1]!=0) res[1][5]=a012;
-  if (res[1]!=0) res[1][6]=a027;
+  if (hg_res1) hg_res1[1]=a029;
+  if (hg_res1) hg_res1[2]=a036;
+  if (hg_res1) hg_res1[3]=a109;
+  if (hg_res1) hg_res1[4]=a072;
+  if (hg_res1) hg_res1[5]=a012;
+  if (hg_res1) hg_res1[6]=a027;
   a087=(a087*a022);
   a112=(a112*a083);
   a087=(a087+a112);
@@ -2002,7 +2013,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034+a146);
   a034=(a002*a034);
   a051=(a051-a034);
-  if (res[2]!=0) res[2][0]=a051;
+  if (hg_res2) hg_res2[0]=a051;
   a113=(a004*a113);
   a102=(a005*a102);
   a113=(a113-a102);
@@ -2012,15 +2023,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a101*a023);
   a113=(a113-a023);
   a055=(a055+a113);
-  if (res[2]!=0) res[2][1]=a055;
-  if (res[2]!=0) res[2][2]=a087;
-  if (res[2]!=0) res[2][3]=a031;
-  if (res[2]!=0) res[2][4]=a074;
-  if (res[2]!=0) res[2][5]=a062;
+  if (hg_res2) hg_res2[1]=a055;
+  if (hg_res2) hg_res2[2]=a087;
+  if (hg_res2) hg_res2[3]=a031;
+  if (hg_res2) hg_res2[4]=a074;
+  if (hg_res2) hg_res2[5]=a062;
   a040=(-a040);
-  if (res[2]!=0) res[2][6]=a040;
+  if (hg_res2) hg_res2[6]=a040;
   a040=7.0710678118654746e-01;
-  a062=arg[0]? arg[0][0] : 0;
+  a062=hg_arg0[0];
   a074=cos(a062);
   a031=(a074*a001);
   a087=(a031*a005);
@@ -2056,7 +2067,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123-a022);
   a022=(a083*a123);
   a146=(a146+a022);
-  if (res[3]!=0) res[3][0]=a146;
+  if (hg_res3) hg_res3[0]=a146;
   a022=(a062*a001);
   a121=(a022*a005);
   a029=(a074*a004);
@@ -2089,7 +2100,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=(a086+a016);
   a016=(a083*a086);
   a036=(a036-a016);
-  if (res[3]!=0) res[3][1]=a036;
+  if (hg_res3) hg_res3[1]=a036;
   a016=(a001*a007);
   a005=(a002*a005);
   a053=(a005*a008);
@@ -2116,39 +2127,39 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a072+a012);
   a012=(a083*a072);
   a076=(a076-a012);
-  if (res[3]!=0) res[3][2]=a076;
+  if (hg_res3) hg_res3[2]=a076;
   a012=0.;
-  if (res[3]!=0) res[3][3]=a012;
+  if (hg_res3) hg_res3[3]=a012;
   a160=7.0710678118654757e-01;
   a051=(a160*a051);
   a123=(a040*a123);
   a051=(a051+a123);
-  if (res[3]!=0) res[3][4]=a051;
+  if (hg_res3) hg_res3[4]=a051;
   a021=(a160*a021);
   a086=(a040*a086);
   a021=(a021-a086);
-  if (res[3]!=0) res[3][5]=a021;
+  if (hg_res3) hg_res3[5]=a021;
   a105=(a160*a105);
   a072=(a040*a072);
   a105=(a105-a072);
-  if (res[3]!=0) res[3][6]=a105;
-  if (res[3]!=0) res[3][7]=a012;
+  if (hg_res3) hg_res3[6]=a105;
+  if (hg_res3) hg_res3[7]=a012;
   a072=(a102*a014);
   a023=(a023*a013);
   a072=(a072-a023);
   a023=(-a072);
-  if (res[3]!=0) res[3][8]=a023;
+  if (hg_res3) hg_res3[8]=a023;
   a086=(a027*a014);
   a112=(a112*a013);
   a086=(a086-a112);
   a112=(-a086);
-  if (res[3]!=0) res[3][9]=a112;
+  if (hg_res3) hg_res3[9]=a112;
   a123=(a042*a014);
   a053=(a053*a013);
   a123=(a123-a053);
   a053=(-a123);
-  if (res[3]!=0) res[3][10]=a053;
-  if (res[3]!=0) res[3][11]=a012;
+  if (hg_res3) hg_res3[10]=a053;
+  if (hg_res3) hg_res3[11]=a012;
   a087=(a081*a087);
   a058=(a101*a113);
   a087=(a087-a058);
@@ -2161,7 +2172,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=2.1040000000000000e-01;
   a171=(a063*a072);
   a171=(a165-a171);
-  if (res[3]!=0) res[3][12]=a171;
+  if (hg_res3) hg_res3[12]=a171;
   a121=(a081*a121);
   a142=(a101*a131);
   a121=(a121-a142);
@@ -2173,7 +2184,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a029+a022);
   a118=(a063*a086);
   a118=(a022-a118);
-  if (res[3]!=0) res[3][13]=a118;
+  if (hg_res3) hg_res3[13]=a118;
   a116=3.3300000000000002e-01;
   a101=(a101*a001);
   a101=(a116-a101);
@@ -2187,123 +2198,123 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a052+a045);
   a004=(a063*a123);
   a004=(a045-a004);
-  if (res[3]!=0) res[3][14]=a004;
+  if (hg_res3) hg_res3[14]=a004;
   a068=1.;
-  if (res[3]!=0) res[3][15]=a068;
+  if (hg_res3) hg_res3[15]=a068;
   a016=(-a118);
-  if (res[4]!=0) res[4][0]=a016;
-  if (res[4]!=0) res[4][1]=a171;
-  if (res[4]!=0) res[4][2]=a012;
-  if (res[4]!=0) res[4][3]=a012;
-  if (res[4]!=0) res[4][4]=a012;
-  if (res[4]!=0) res[4][5]=a068;
+  if (hg_res4) hg_res4[0]=a016;
+  if (hg_res4) hg_res4[1]=a171;
+  if (hg_res4) hg_res4[2]=a012;
+  if (hg_res4) hg_res4[3]=a012;
+  if (hg_res4) hg_res4[4]=a012;
+  if (hg_res4) hg_res4[5]=a068;
   a116=(a004-a116);
   a068=(a074*a116);
-  if (res[4]!=0) res[4][6]=a068;
+  if (hg_res4) hg_res4[6]=a068;
   a116=(a062*a116);
-  if (res[4]!=0) res[4][7]=a116;
+  if (hg_res4) hg_res4[7]=a116;
   a116=(a062*a118);
   a068=(a074*a171);
   a116=(a116+a068);
   a116=(-a116);
-  if (res[4]!=0) res[4][8]=a116;
+  if (hg_res4) hg_res4[8]=a116;
   a062=(-a062);
-  if (res[4]!=0) res[4][9]=a062;
-  if (res[4]!=0) res[4][10]=a074;
-  if (res[4]!=0) res[4][11]=a012;
+  if (hg_res4) hg_res4[9]=a062;
+  if (hg_res4) hg_res4[10]=a074;
+  if (hg_res4) hg_res4[11]=a012;
   a101=(a004-a101);
   a012=(a131*a101);
   a142=(a118+a142);
   a074=(a001*a142);
   a012=(a012-a074);
-  if (res[4]!=0) res[4][12]=a012;
+  if (hg_res4) hg_res4[12]=a012;
   a058=(a171+a058);
   a012=(a001*a058);
   a101=(a113*a101);
   a012=(a012-a101);
-  if (res[4]!=0) res[4][13]=a012;
+  if (hg_res4) hg_res4[13]=a012;
   a142=(a113*a142);
   a058=(a131*a058);
   a142=(a142-a058);
-  if (res[4]!=0) res[4][14]=a142;
-  if (res[4]!=0) res[4][15]=a113;
-  if (res[4]!=0) res[4][16]=a131;
-  if (res[4]!=0) res[4][17]=a001;
+  if (hg_res4) hg_res4[14]=a142;
+  if (hg_res4) hg_res4[15]=a113;
+  if (hg_res4) hg_res4[16]=a131;
+  if (hg_res4) hg_res4[17]=a001;
   a121=(a118-a121);
   a001=(a002*a121);
   a081=(a004-a081);
   a131=(a109*a081);
   a001=(a001-a131);
-  if (res[4]!=0) res[4][18]=a001;
+  if (hg_res4) hg_res4[18]=a001;
   a087=(a171-a087);
   a001=(a002*a087);
   a081=(a031*a081);
   a001=(a001+a081);
   a001=(-a001);
-  if (res[4]!=0) res[4][19]=a001;
+  if (hg_res4) hg_res4[19]=a001;
   a121=(a031*a121);
   a087=(a109*a087);
   a121=(a121+a087);
-  if (res[4]!=0) res[4][20]=a121;
-  if (res[4]!=0) res[4][21]=a031;
+  if (hg_res4) hg_res4[20]=a121;
+  if (hg_res4) hg_res4[21]=a031;
   a109=(-a109);
-  if (res[4]!=0) res[4][22]=a109;
+  if (hg_res4) hg_res4[22]=a109;
   a002=(-a002);
-  if (res[4]!=0) res[4][23]=a002;
+  if (hg_res4) hg_res4[23]=a002;
   a052=(a004-a052);
   a002=(a027*a052);
   a029=(a118-a029);
   a109=(a042*a029);
   a002=(a002-a109);
-  if (res[4]!=0) res[4][24]=a002;
+  if (hg_res4) hg_res4[24]=a002;
   a055=(a171-a055);
   a002=(a042*a055);
   a109=(a102*a052);
   a002=(a002-a109);
-  if (res[4]!=0) res[4][25]=a002;
+  if (hg_res4) hg_res4[25]=a002;
   a002=(a102*a029);
   a109=(a027*a055);
   a002=(a002-a109);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a102;
-  if (res[4]!=0) res[4][28]=a027;
-  if (res[4]!=0) res[4][29]=a042;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a102;
+  if (hg_res4) hg_res4[28]=a027;
+  if (hg_res4) hg_res4[29]=a042;
   a042=(a077*a029);
   a027=(a183*a052);
   a042=(a042-a027);
-  if (res[4]!=0) res[4][30]=a042;
+  if (hg_res4) hg_res4[30]=a042;
   a042=(a077*a055);
   a052=(a034*a052);
   a042=(a042+a052);
   a042=(-a042);
-  if (res[4]!=0) res[4][31]=a042;
+  if (hg_res4) hg_res4[31]=a042;
   a029=(a034*a029);
   a055=(a183*a055);
   a029=(a029+a055);
-  if (res[4]!=0) res[4][32]=a029;
-  if (res[4]!=0) res[4][33]=a034;
+  if (hg_res4) hg_res4[32]=a029;
+  if (hg_res4) hg_res4[33]=a034;
   a183=(-a183);
-  if (res[4]!=0) res[4][34]=a183;
+  if (hg_res4) hg_res4[34]=a183;
   a077=(-a077);
-  if (res[4]!=0) res[4][35]=a077;
+  if (hg_res4) hg_res4[35]=a077;
   a118=(a118-a022);
   a022=(a123*a118);
   a004=(a004-a045);
   a045=(a086*a004);
   a022=(a022-a045);
-  if (res[4]!=0) res[4][36]=a022;
+  if (hg_res4) hg_res4[36]=a022;
   a004=(a072*a004);
   a171=(a171-a165);
   a165=(a123*a171);
   a004=(a004-a165);
-  if (res[4]!=0) res[4][37]=a004;
+  if (hg_res4) hg_res4[37]=a004;
   a171=(a086*a171);
   a118=(a072*a118);
   a171=(a171-a118);
-  if (res[4]!=0) res[4][38]=a171;
-  if (res[4]!=0) res[4][39]=a023;
-  if (res[4]!=0) res[4][40]=a112;
-  if (res[4]!=0) res[4][41]=a053;
+  if (hg_res4) hg_res4[38]=a171;
+  if (hg_res4) hg_res4[39]=a023;
+  if (hg_res4) hg_res4[40]=a112;
+  if (hg_res4) hg_res4[41]=a053;
   a025=(a025-a094);
   a094=(a008*a025);
   a053=(a007*a082);
@@ -2387,19 +2398,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a167=(a167-a014);
   a014=(a072*a167);
   a017=(a017-a014);
-  if (res[5]!=0) res[5][0]=a017;
+  if (hg_res5) hg_res5[0]=a017;
   a017=(a036*a164);
   a014=(a021*a149);
   a017=(a017+a014);
   a014=(a086*a167);
   a017=(a017-a014);
-  if (res[5]!=0) res[5][1]=a017;
+  if (hg_res5) hg_res5[1]=a017;
   a164=(a076*a164);
   a149=(a105*a149);
   a164=(a164+a149);
   a167=(a123*a167);
   a164=(a164-a167);
-  if (res[5]!=0) res[5][2]=a164;
+  if (hg_res5) hg_res5[2]=a164;
   a164=(a040*a157);
   a083=(a083*a166);
   a164=(a164-a083);
@@ -2411,19 +2422,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a146+a051);
   a072=(a072*a154);
   a146=(a146-a072);
-  if (res[5]!=0) res[5][3]=a146;
+  if (hg_res5) hg_res5[3]=a146;
   a036=(a036*a164);
   a021=(a021*a160);
   a036=(a036+a021);
   a086=(a086*a154);
   a036=(a036-a086);
-  if (res[5]!=0) res[5][4]=a036;
+  if (hg_res5) hg_res5[4]=a036;
   a076=(a076*a164);
   a105=(a105*a160);
   a076=(a076+a105);
   a123=(a123*a154);
   a076=(a076-a123);
-  if (res[5]!=0) res[5][5]=a076;
+  if (hg_res5) hg_res5[5]=a076;
   return 0;
 }
 
@@ -2513,6 +2524,14 @@ CASADI_SYMBOL_EXPORT int panda_push_dynamics_work_bytes(casadi_int *sz_arg, casa
 
 /* panda_push_contact:(q[7],q_dot[7],v_e[6])->(N[6],T[6x5],T_dot_beta[6],theta[6],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -2520,67 +2539,67 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48;
   a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[0]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a01=-1.;
-  if (res[0]!=0) res[0][2]=a01;
-  if (res[0]!=0) res[0][3]=a00;
-  if (res[0]!=0) res[0][4]=a00;
-  if (res[0]!=0) res[0][5]=a00;
-  if (res[1]!=0) res[1][0]=a00;
+  if (hg_res0) hg_res0[2]=a01;
+  if (hg_res0) hg_res0[3]=a00;
+  if (hg_res0) hg_res0[4]=a00;
+  if (hg_res0) hg_res0[5]=a00;
+  if (hg_res1) hg_res1[0]=a00;
   a01=1.;
-  if (res[1]!=0) res[1][1]=a01;
-  if (res[1]!=0) res[1][2]=a00;
-  if (res[1]!=0) res[1][3]=a00;
-  if (res[1]!=0) res[1][4]=a00;
-  if (res[1]!=0) res[1][5]=a00;
-  if (res[1]!=0) res[1][6]=a01;
-  if (res[1]!=0) res[1][7]=a00;
-  if (res[1]!=0) res[1][8]=a00;
-  if (res[1]!=0) res[1][9]=a00;
-  if (res[1]!=0) res[1][10]=a00;
-  if (res[1]!=0) res[1][11]=a00;
-  if (res[1]!=0) res[1][12]=a00;
-  if (res[1]!=0) res[1][13]=a00;
-  if (res[1]!=0) res[1][14]=a00;
-  if (res[1]!=0) res[1][15]=a01;
-  if (res[1]!=0) res[1][16]=a00;
-  if (res[1]!=0) res[1][17]=a00;
-  if (res[1]!=0) res[1][18]=a00;
-  if (res[1]!=0) res[1][19]=a00;
-  if (res[1]!=0) res[1][20]=a00;
-  if (res[1]!=0) res[1][21]=a00;
-  if (res[1]!=0) res[1][22]=a01;
-  if (res[1]!=0) res[1][23]=a00;
-  if (res[1]!=0) res[1][24]=a00;
-  if (res[1]!=0) res[1][25]=a00;
-  if (res[1]!=0) res[1][26]=a00;
-  if (res[1]!=0) res[1][27]=a00;
-  if (res[1]!=0) res[1][28]=a00;
-  if (res[1]!=0) res[1][29]=a01;
-  if (res[2]!=0) res[2][0]=a00;
-  if (res[2]!=0) res[2][1]=a00;
-  if (res[2]!=0) res[2][2]=a00;
-  if (res[2]!=0) res[2][3]=a00;
-  if (res[2]!=0) res[2][4]=a00;
-  if (res[2]!=0) res[2][5]=a00;
-  a00=arg[0]? arg[0][0] : 0;
+  if (hg_res1) hg_res1[1]=a01;
+  if (hg_res1) hg_res1[2]=a00;
+  if (hg_res1) hg_res1[3]=a00;
+  if (hg_res1) hg_res1[4]=a00;
+  if (hg_res1) hg_res1[5]=a00;
+  if (hg_res1) hg_res1[6]=a01;
+  if (hg_res1) hg_res1[7]=a00;
+  if (hg_res1) hg_res1[8]=a00;
+  if (hg_res1) hg_res1[9]=a00;
+  if (hg_res1) hg_res1[10]=a00;
+  if (hg_res1) hg_res1[11]=a00;
+  if (hg_res1) hg_res1[12]=a00;
+  if (hg_res1) hg_res1[13]=a00;
+  if (hg_res1) hg_res1[14]=a00;
+  if (hg_res1) hg_res1[15]=a01;
+  if (hg_res1) hg_res1[16]=a00;
+  if (hg_res1) hg_res1[17]=a00;
+  if (hg_res1) hg_res1[18]=a00;
+  if (hg_res1) hg_res1[19]=a00;
+  if (hg_res1) hg_res1[20]=a00;
+  if (hg_res1) hg_res1[21]=a00;
+  if (hg_res1) hg_res1[22]=a01;
+  if (hg_res1) hg_res1[23]=a00;
+  if (hg_res1) hg_res1[24]=a00;
+  if (hg_res1) hg_res1[25]=a00;
+  if (hg_res1) hg_res1[26]=a00;
+  if (hg_res1) hg_res1[27]=a00;
+  if (hg_res1) hg_res1[28]=a00;
+  if (hg_res1) hg_res1[29]=a01;
+  if (hg_res2) hg_res2[0]=a00;
+  if (hg_res2) hg_res2[1]=a00;
+  if (hg_res2) hg_res2[2]=a00;
+  if (hg_res2) hg_res2[3]=a00;
+  if (hg_res2) hg_res2[4]=a00;
+  if (hg_res2) hg_res2[5]=a00;
+  a00=hg_arg0[0];
   a02=cos(a00);
   a03=3.3300000000000002e-01;
   a04=-3.1600000000000000e-01;
-  a05=arg[0]? arg[0][1] : 0;
+  a05=hg_arg0[1];
   a06=cos(a05);
   a07=(a04*a06);
   a07=(a03-a07);
   a08=8.2500000000000004e-02;
   a05=sin(a05);
-  a09=arg[0]? arg[0][2] : 0;
+  a09=hg_arg0[2];
   a10=cos(a09);
   a11=(a05*a10);
   a12=(a08*a11);
   a12=(a07-a12);
   a13=-8.2500000000000004e-02;
-  a14=arg[0]? arg[0][3] : 0;
+  a14=hg_arg0[3];
   a15=sin(a14);
   a16=(a06*a15);
   a14=cos(a14);
@@ -2595,7 +2614,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17+a19);
   a17=(a12+a17);
   a19=8.7999999999999995e-02;
-  a20=arg[0]? arg[0][4] : 0;
+  a20=hg_arg0[4];
   a21=cos(a20);
   a22=(a16*a21);
   a09=sin(a09);
@@ -2603,7 +2622,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=sin(a20);
   a24=(a23*a20);
   a22=(a22+a24);
-  a24=arg[0]? arg[0][5] : 0;
+  a24=hg_arg0[5];
   a25=cos(a24);
   a26=(a22*a25);
   a24=sin(a24);
@@ -2619,7 +2638,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a26-a22);
   a03=(a22-a03);
   a29=(a02*a03);
-  a30=arg[1]? arg[1][1] : 0;
+  a30=hg_arg1[1];
   a29=(a29*a30);
   a00=sin(a00);
   a31=(a00*a06);
@@ -2656,7 +2675,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a40=(a40-a32);
   a32=(a27*a40);
   a32=(a31-a32);
-  a41=arg[1]? arg[1][0] : 0;
+  a41=hg_arg1[0];
   a42=(a32*a41);
   a29=(a29-a42);
   a07=(a22-a07);
@@ -2664,7 +2683,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a32+a35);
   a43=(a06*a35);
   a42=(a42-a43);
-  a43=arg[1]? arg[1][2] : 0;
+  a43=hg_arg1[2];
   a42=(a42*a43);
   a29=(a29+a42);
   a33=(a32-a33);
@@ -2672,7 +2691,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a22-a12);
   a44=(a39*a12);
   a42=(a42-a44);
-  a44=arg[1]? arg[1][3] : 0;
+  a44=hg_arg1[3];
   a42=(a42*a44);
   a29=(a29+a42);
   a17=(a22-a17);
@@ -2680,7 +2699,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a32-a37);
   a45=(a11*a37);
   a42=(a42-a45);
-  a45=arg[1]? arg[1][4] : 0;
+  a45=hg_arg1[4];
   a42=(a42*a45);
   a29=(a29+a42);
   a42=(a23*a21);
@@ -2692,7 +2711,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a46=(a46-a36);
   a36=(a46*a17);
   a16=(a16-a36);
-  a36=arg[1]? arg[1][5] : 0;
+  a36=hg_arg1[5];
   a16=(a16*a36);
   a29=(a29+a16);
   a31=(a32-a31);
@@ -2700,12 +2719,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22-a26);
   a26=(a40*a22);
   a16=(a16-a26);
-  a26=arg[1]? arg[1][6] : 0;
+  a26=hg_arg1[6];
   a16=(a16*a26);
   a29=(a29+a16);
-  a16=arg[2]? arg[2][0] : 0;
+  a16=hg_arg2[0];
   a29=(a29-a16);
-  if (res[3]!=0) res[3][0]=a29;
+  if (hg_res3) hg_res3[0]=a29;
   a29=(a02*a06);
   a16=(a29*a10);
   a47=(a00*a09);
@@ -2776,9 +2795,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22-a03);
   a22=(a22*a26);
   a18=(a18+a22);
-  a22=arg[2]? arg[2][1] : 0;
+  a22=hg_arg2[1];
   a18=(a18-a22);
-  if (res[3]!=0) res[3][1]=a18;
+  if (hg_res3) hg_res3[1]=a18;
   a35=(a05*a35);
   a04=(a34*a04);
   a35=(a35-a04);
@@ -2808,9 +2827,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19-a31);
   a19=(a19*a26);
   a35=(a35+a19);
-  a19=arg[2]? arg[2][2] : 0;
+  a19=hg_arg2[2];
   a35=(a35-a19);
-  if (res[3]!=0) res[3][2]=a35;
+  if (hg_res3) hg_res3[2]=a35;
   a05=(a05*a43);
   a00=(a00*a30);
   a05=(a05-a00);
@@ -2822,9 +2841,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a47);
   a25=(a25*a26);
   a05=(a05-a25);
-  a25=arg[2]? arg[2][3] : 0;
+  a25=hg_arg2[3];
   a05=(a05-a25);
-  if (res[3]!=0) res[3][3]=a05;
+  if (hg_res3) hg_res3[3]=a05;
   a02=(a02*a30);
   a34=(a34*a43);
   a02=(a02+a34);
@@ -2836,9 +2855,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a02-a46);
   a40=(a40*a26);
   a02=(a02-a40);
-  a40=arg[2]? arg[2][4] : 0;
+  a40=hg_arg2[4];
   a02=(a02-a40);
-  if (res[3]!=0) res[3][4]=a02;
+  if (hg_res3) hg_res3[4]=a02;
   a06=(a06*a43);
   a41=(a41+a06);
   a23=(a23*a44);
@@ -2849,10 +2868,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a41=(a41-a42);
   a28=(a28*a26);
   a41=(a41-a28);
-  a28=arg[2]? arg[2][5] : 0;
+  a28=hg_arg2[5];
   a41=(a41-a28);
-  if (res[3]!=0) res[3][5]=a41;
-  if (res[4]!=0) res[4][0]=a01;
+  if (hg_res3) hg_res3[5]=a41;
+  if (hg_res4) hg_res4[0]=a01;
   return 0;
 }
 
@@ -2942,6 +2961,24 @@ CASADI_SYMBOL_EXPORT int panda_push_contact_work_bytes(casadi_int *sz_arg, casad
 
 /* panda_push_unknown_env_control:(q[7],q_dot[7],S1[6x5],T2[6],u_m[5],u_f,tau_0[7])->(tau[7],tau_unsaturated[7],tau_safe[7],f_r[6],Phi_r[6x6],b_r[6],T1[6x5],S2[6],Phi_22_r,pivot_ratio,orthogonality) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2967,12 +3004,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a252, a253, a254, a255, a256, a257, a258, a259, a260, a261, a262, a263;
   casadi_real a264, a265, a266, a267, a268;
   a000=8.2500000000000004e-02;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
-  a003=arg[0]? arg[0][1] : 0;
+  a003=hg_arg0[1];
   a004=cos(a003);
   a005=(a002*a004);
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=(a005*a007);
   a001=sin(a001);
@@ -2986,7 +3023,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a010*a011);
   a009=(a009-a012);
   a013=-8.2500000000000004e-02;
-  a014=arg[0]? arg[0][3] : 0;
+  a014=hg_arg0[3];
   a015=cos(a014);
   a016=(a008*a015);
   a014=sin(a014);
@@ -3001,7 +3038,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a008);
   a017=(a009+a017);
   a008=8.7999999999999995e-02;
-  a020=arg[0]? arg[0][4] : 0;
+  a020=hg_arg0[4];
   a021=cos(a020);
   a022=(a016*a021);
   a005=(a005*a006);
@@ -3010,7 +3047,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=sin(a020);
   a023=(a005*a020);
   a022=(a022-a023);
-  a023=arg[0]? arg[0][5] : 0;
+  a023=hg_arg0[5];
   a024=cos(a023);
   a025=(a022*a024);
   a023=sin(a023);
@@ -3024,23 +3061,23 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028-a022);
   a022=(a027*a028);
   a022=(a026-a022);
-  a029=arg[2]? arg[2][1] : 0;
-  a030=arg[4]? arg[4][0] : 0;
+  a029=hg_arg2[1];
+  a030=hg_arg4[0];
   a031=(a029*a030);
-  a032=arg[2]? arg[2][7] : 0;
-  a033=arg[4]? arg[4][1] : 0;
+  a032=hg_arg2[7];
+  a033=hg_arg4[1];
   a034=(a032*a033);
   a031=(a031+a034);
-  a034=arg[2]? arg[2][13] : 0;
-  a035=arg[4]? arg[4][2] : 0;
+  a034=hg_arg2[13];
+  a035=hg_arg4[2];
   a036=(a034*a035);
   a031=(a031+a036);
-  a036=arg[2]? arg[2][19] : 0;
-  a037=arg[4]? arg[4][3] : 0;
+  a036=hg_arg2[19];
+  a037=hg_arg4[3];
   a038=(a036*a037);
   a031=(a031+a038);
-  a038=arg[2]? arg[2][25] : 0;
-  a039=arg[4]? arg[4][4] : 0;
+  a038=hg_arg2[25];
+  a039=hg_arg4[4];
   a040=(a038*a039);
   a031=(a031+a040);
   a040=3.3300000000000002e-01;
@@ -3081,7 +3118,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=3.9427570958035521e-02;
   a056=2.4804603581707906e-03;
   a057=3.1633343190949584e-02;
-  a058=arg[0]? arg[0][6] : 0;
+  a058=hg_arg0[6];
   a059=cos(a058);
   a060=(a057*a059);
   a061=3.9139128168424792e-04;
@@ -3515,9 +3552,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a136=-1.9933866692460001e-02;
   a136=(a136*a004);
   a132=(a132-a136);
-  a136=arg[1]? arg[1][0] : 0;
+  a136=hg_arg1[0];
   a128=(a003*a136);
-  a130=arg[1]? arg[1][1] : 0;
+  a130=hg_arg1[1];
   a086=(a128*a130);
   a151=(a138*a086);
   a152=(a004*a136);
@@ -3552,7 +3589,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a165=(a010*a128);
   a166=(a006*a165);
   a164=(a164+a166);
-  a166=arg[1]? arg[1][2] : 0;
+  a166=hg_arg1[2];
   a167=(a164*a166);
   a162=(a162+a167);
   a168=(a070*a162);
@@ -3610,7 +3647,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a015*a174);
   a178=(a014*a173);
   a177=(a177-a178);
-  a178=arg[1]? arg[1][3] : 0;
+  a178=hg_arg1[3];
   a179=(a177*a178);
   a171=(a171+a179);
   a179=(a054*a171);
@@ -3718,7 +3755,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a210=(a190+a210);
   a211=(a021*a210);
   a209=(a209-a211);
-  a211=arg[1]? arg[1][4] : 0;
+  a211=hg_arg1[4];
   a212=(a209*a211);
   a205=(a205+a212);
   a213=(a062*a205);
@@ -3801,7 +3838,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a226=(a024*a209);
   a227=(a023*a215);
   a226=(a226+a227);
-  a227=arg[1]? arg[1][5] : 0;
+  a227=hg_arg1[5];
   a228=(a226*a227);
   a225=(a225-a228);
   a229=(a116*a225);
@@ -3875,7 +3912,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a240=(a059*a236);
   a242=(a058*a233);
   a240=(a240-a242);
-  a242=arg[1]? arg[1][6] : 0;
+  a242=hg_arg1[6];
   a243=(a240*a242);
   a235=(a235+a243);
   a243=(a057*a235);
@@ -5168,18 +5205,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a259=casadi_fmax(a240,a125);
   a259=sqrt(a259);
   a160=(a228/a259);
-  a152=arg[2]? arg[2][0] : 0;
+  a152=hg_arg2[0];
   a206=(a152*a030);
-  a193=arg[2]? arg[2][6] : 0;
+  a193=hg_arg2[6];
   a188=(a193*a033);
   a206=(a206+a188);
-  a188=arg[2]? arg[2][12] : 0;
+  a188=hg_arg2[12];
   a185=(a188*a035);
   a206=(a206+a185);
-  a185=arg[2]? arg[2][18] : 0;
+  a185=hg_arg2[18];
   a167=(a185*a037);
   a206=(a206+a167);
-  a167=arg[2]? arg[2][24] : 0;
+  a167=hg_arg2[24];
   a182=(a167*a039);
   a206=(a206+a182);
   a182=(a192*a264);
@@ -5315,18 +5352,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a171=(a183*a160);
   a171=(a181-a171);
   a171=(a171/a052);
-  a176=arg[2]? arg[2][2] : 0;
+  a176=hg_arg2[2];
   a174=(a176*a030);
-  a253=arg[2]? arg[2][8] : 0;
+  a253=hg_arg2[8];
   a201=(a253*a033);
   a174=(a174+a201);
-  a201=arg[2]? arg[2][14] : 0;
+  a201=hg_arg2[14];
   a267=(a201*a035);
   a174=(a174+a267);
-  a267=arg[2]? arg[2][20] : 0;
+  a267=hg_arg2[20];
   a222=(a267*a037);
   a174=(a174+a222);
-  a222=arg[2]? arg[2][26] : 0;
+  a222=hg_arg2[26];
   a225=(a222*a039);
   a174=(a174+a225);
   a225=(a146*a162);
@@ -5459,18 +5496,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a165);
   a129=(a221-a129);
   a129=(a129/a254);
-  a165=arg[2]? arg[2][3] : 0;
+  a165=hg_arg2[3];
   a126=(a165*a030);
-  a224=arg[2]? arg[2][9] : 0;
+  a224=hg_arg2[9];
   a119=(a224*a033);
   a126=(a126+a119);
-  a119=arg[2]? arg[2][15] : 0;
+  a119=hg_arg2[15];
   a069=(a119*a035);
   a126=(a126+a069);
-  a069=arg[2]? arg[2][21] : 0;
+  a069=hg_arg2[21];
   a209=(a069*a037);
   a126=(a126+a209);
-  a209=arg[2]? arg[2][27] : 0;
+  a209=hg_arg2[27];
   a210=(a209*a039);
   a126=(a126+a210);
   a210=(a220*a162);
@@ -5619,18 +5656,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a110+a230);
   a110=(a223-a110);
   a110=(a110/a084);
-  a230=arg[2]? arg[2][4] : 0;
+  a230=hg_arg2[4];
   a248=(a230*a030);
-  a239=arg[2]? arg[2][10] : 0;
+  a239=hg_arg2[10];
   a266=(a239*a033);
   a248=(a248+a266);
-  a266=arg[2]? arg[2][16] : 0;
+  a266=hg_arg2[16];
   a229=(a266*a035);
   a248=(a248+a229);
-  a229=arg[2]? arg[2][22] : 0;
+  a229=hg_arg2[22];
   a236=(a229*a037);
   a248=(a248+a236);
-  a236=arg[2]? arg[2][28] : 0;
+  a236=hg_arg2[28];
   a241=(a236*a039);
   a248=(a248+a241);
   a241=(a244*a151);
@@ -5812,18 +5849,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a215=(a215+a065);
   a215=(a061-a215);
   a215=(a215/a252);
-  a065=arg[2]? arg[2][5] : 0;
+  a065=hg_arg2[5];
   a030=(a065*a030);
-  a268=arg[2]? arg[2][11] : 0;
+  a268=hg_arg2[11];
   a033=(a268*a033);
   a030=(a030+a033);
-  a033=arg[2]? arg[2][17] : 0;
+  a033=hg_arg2[17];
   a035=(a033*a035);
   a030=(a030+a035);
-  a035=arg[2]? arg[2][23] : 0;
+  a035=hg_arg2[23];
   a037=(a035*a037);
   a030=(a030+a037);
-  a037=arg[2]? arg[2][29] : 0;
+  a037=hg_arg2[29];
   a039=(a037*a039);
   a030=(a030+a039);
   a151=(a265*a151);
@@ -5908,20 +5945,20 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a257=(a257+a089);
   a031=(a031-a257);
   a031=(a031/a052);
-  a257=arg[3]? arg[3][1] : 0;
-  a089=arg[5]? arg[5][0] : 0;
+  a257=hg_arg3[1];
+  a089=hg_arg5[0];
   a068=(a257*a089);
   a068=(a031+a068);
-  a055=arg[6]? arg[6][0] : 0;
+  a055=hg_arg6[0];
   a111=(a055/a107);
   a064=(a137*a111);
-  a162=arg[6]? arg[6][1] : 0;
+  a162=hg_arg6[1];
   a131=(a131*a111);
   a131=(a162+a131);
   a131=(a131/a148);
   a148=(a108*a131);
   a064=(a064+a148);
-  a148=arg[6]? arg[6][2] : 0;
+  a148=hg_arg6[2];
   a180=(a180*a111);
   a109=(a109*a131);
   a180=(a180+a109);
@@ -5929,7 +5966,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a180=(a180/a143);
   a143=(a124*a180);
   a064=(a064+a143);
-  a143=arg[6]? arg[6][3] : 0;
+  a143=hg_arg6[3];
   a218=(a218*a111);
   a066=(a066*a131);
   a218=(a218+a066);
@@ -5939,7 +5976,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a218=(a218/a071);
   a071=(a173*a218);
   a064=(a064-a071);
-  a071=arg[6]? arg[6][4] : 0;
+  a071=hg_arg6[4];
   a164=(a164*a111);
   a077=(a077*a131);
   a164=(a164+a077);
@@ -5951,7 +5988,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=(a164/a097);
   a097=(a163*a164);
   a064=(a064+a097);
-  a097=arg[6]? arg[6][5] : 0;
+  a097=hg_arg6[5];
   a139=(a139*a111);
   a067=(a067*a131);
   a139=(a139+a067);
@@ -5965,7 +6002,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a139/a104);
   a104=(a175*a139);
   a064=(a064-a104);
-  a104=arg[6]? arg[6][6] : 0;
+  a104=hg_arg6[6];
   a170=(a170*a111);
   a082=(a082*a131);
   a170=(a170+a082);
@@ -6114,7 +6151,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031+a139);
   a206=(a206-a031);
   a206=(a206/a259);
-  a031=arg[3]? arg[3][0] : 0;
+  a031=hg_arg3[0];
   a139=(a031*a089);
   a206=(a206+a139);
   a064=(a160*a064);
@@ -6131,36 +6168,36 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a141=(a206-a141);
   a027=(a027*a141);
   a022=(a022-a027);
-  a027=arg[3]? arg[3][5] : 0;
+  a027=hg_arg3[5];
   a064=(a027*a089);
   a030=(a030+a064);
   a111=(a030-a111);
   a022=(a022+a111);
   a022=(a022+a055);
-  if (res[0]!=0) res[0][0]=a022;
+  if (hg_res0) hg_res0[0]=a022;
   a040=(a040*a141);
   a051=(a051*a170);
   a040=(a040+a051);
-  a051=arg[3]? arg[3][2] : 0;
+  a051=hg_arg3[2];
   a055=(a051*a089);
   a174=(a174+a055);
   a091=(a174-a091);
   a012=(a012*a091);
   a040=(a040-a012);
-  a012=arg[3]? arg[3][3] : 0;
+  a012=hg_arg3[3];
   a055=(a012*a089);
   a126=(a126+a055);
   a075=(a126-a075);
   a001=(a001*a075);
   a040=(a040-a001);
-  a001=arg[3]? arg[3][4] : 0;
+  a001=hg_arg3[4];
   a089=(a001*a089);
   a248=(a248+a089);
   a189=(a248-a189);
   a002=(a002*a189);
   a040=(a040+a002);
   a040=(a040+a162);
-  if (res[0]!=0) res[0][1]=a040;
+  if (hg_res0) hg_res0[1]=a040;
   a041=(a041*a141);
   a179=(a179*a170);
   a041=(a041+a179);
@@ -6173,7 +6210,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a004*a111);
   a041=(a041+a128);
   a041=(a041+a148);
-  if (res[0]!=0) res[0][2]=a041;
+  if (hg_res0) hg_res0[2]=a041;
   a207=(a207*a141);
   a087=(a087*a170);
   a207=(a207-a087);
@@ -6186,7 +6223,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a047*a111);
   a207=(a207-a047);
   a207=(a207+a143);
-  if (res[0]!=0) res[0][3]=a207;
+  if (hg_res0) hg_res0[3]=a207;
   a255=(a255*a141);
   a118=(a118*a170);
   a255=(a255+a118);
@@ -6199,7 +6236,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a042*a111);
   a255=(a255+a042);
   a255=(a255+a071);
-  if (res[0]!=0) res[0][4]=a255;
+  if (hg_res0) hg_res0[4]=a255;
   a092=(a092*a141);
   a044=(a044*a170);
   a092=(a092-a044);
@@ -6212,7 +6249,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a105=(a105*a111);
   a092=(a092-a105);
   a092=(a092+a097);
-  if (res[0]!=0) res[0][5]=a092;
+  if (hg_res0) hg_res0[5]=a092;
   a261=(a261*a141);
   a049=(a049*a170);
   a261=(a261+a049);
@@ -6225,14 +6262,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050*a111);
   a261=(a261-a050);
   a261=(a261+a104);
-  if (res[0]!=0) res[0][6]=a261;
-  if (res[1]!=0) res[1][0]=a022;
-  if (res[1]!=0) res[1][1]=a040;
-  if (res[1]!=0) res[1][2]=a041;
-  if (res[1]!=0) res[1][3]=a207;
-  if (res[1]!=0) res[1][4]=a255;
-  if (res[1]!=0) res[1][5]=a092;
-  if (res[1]!=0) res[1][6]=a261;
+  if (hg_res0) hg_res0[6]=a261;
+  if (hg_res1) hg_res1[0]=a022;
+  if (hg_res1) hg_res1[1]=a040;
+  if (hg_res1) hg_res1[2]=a041;
+  if (hg_res1) hg_res1[3]=a207;
+  if (hg_res1) hg_res1[4]=a255;
+  if (hg_res1) hg_res1[5]=a092;
+  if (hg_res1) hg_res1[6]=a261;
   a142=(a142*a159);
   a144=(a144*a158);
   a142=(a142+a144);
@@ -6417,7 +6454,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=2.4217023019405910e+00;
   a003=(a003*a136);
   a004=(a004-a003);
-  if (res[2]!=0) res[2][0]=a004;
+  if (hg_res2) hg_res2[0]=a004;
   a155=(a006*a155);
   a070=(a007*a070);
   a155=(a155-a070);
@@ -6430,40 +6467,40 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=5.7140530426508462e+01;
   a155=(a155*a130);
   a132=(a132-a155);
-  if (res[2]!=0) res[2][1]=a132;
+  if (hg_res2) hg_res2[1]=a132;
   a132=1.6749533321524686e+00;
   a132=(a132*a166);
   a142=(a142-a132);
-  if (res[2]!=0) res[2][2]=a142;
+  if (hg_res2) hg_res2[2]=a142;
   a142=1.2661219294393382e+01;
   a142=(a142*a178);
   a072=(a072-a142);
-  if (res[2]!=0) res[2][3]=a072;
+  if (hg_res2) hg_res2[3]=a072;
   a072=8.0311411553303957e-01;
   a072=(a072*a211);
   a113=(a113-a072);
-  if (res[2]!=0) res[2][4]=a113;
+  if (hg_res2) hg_res2[4]=a113;
   a113=1.0608247311204566e+00;
   a113=(a113*a227);
   a102=(a102-a113);
-  if (res[2]!=0) res[2][5]=a102;
+  if (hg_res2) hg_res2[5]=a102;
   a102=1.3368303934721892e-01;
   a102=(a102*a242);
   a081=(a081+a102);
   a081=(-a081);
-  if (res[2]!=0) res[2][6]=a081;
-  if (res[3]!=0) res[3][0]=a206;
-  if (res[3]!=0) res[3][1]=a068;
-  if (res[3]!=0) res[3][2]=a174;
-  if (res[3]!=0) res[3][3]=a126;
-  if (res[3]!=0) res[3][4]=a248;
-  if (res[3]!=0) res[3][5]=a030;
-  if (res[4]!=0) res[4][0]=a240;
-  if (res[4]!=0) res[4][1]=a228;
-  if (res[4]!=0) res[4][2]=a198;
-  if (res[4]!=0) res[4][3]=a190;
-  if (res[4]!=0) res[4][4]=a133;
-  if (res[4]!=0) res[4][5]=a094;
+  if (hg_res2) hg_res2[6]=a081;
+  if (hg_res3) hg_res3[0]=a206;
+  if (hg_res3) hg_res3[1]=a068;
+  if (hg_res3) hg_res3[2]=a174;
+  if (hg_res3) hg_res3[3]=a126;
+  if (hg_res3) hg_res3[4]=a248;
+  if (hg_res3) hg_res3[5]=a030;
+  if (hg_res4) hg_res4[0]=a240;
+  if (hg_res4) hg_res4[1]=a228;
+  if (hg_res4) hg_res4[2]=a198;
+  if (hg_res4) hg_res4[3]=a190;
+  if (hg_res4) hg_res4[4]=a133;
+  if (hg_res4) hg_res4[5]=a094;
   a030=(a246*a108);
   a192=(a192*a137);
   a030=(a030-a192);
@@ -6477,12 +6514,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a030=(a030-a192);
   a192=(a046*a200);
   a030=(a030+a192);
-  if (res[4]!=0) res[4][6]=a030;
-  if (res[4]!=0) res[4][7]=a025;
-  if (res[4]!=0) res[4][8]=a181;
-  if (res[4]!=0) res[4][9]=a135;
-  if (res[4]!=0) res[4][10]=a260;
-  if (res[4]!=0) res[4][11]=a100;
+  if (hg_res4) hg_res4[6]=a030;
+  if (hg_res4) hg_res4[7]=a025;
+  if (hg_res4) hg_res4[8]=a181;
+  if (hg_res4) hg_res4[9]=a135;
+  if (hg_res4) hg_res4[10]=a260;
+  if (hg_res4) hg_res4[11]=a100;
   a192=(a203*a146);
   a137=(a246*a138);
   a192=(a192-a137);
@@ -6494,7 +6531,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(a192+a137);
   a137=(a046*a080);
   a192=(a192+a137);
-  if (res[4]!=0) res[4][12]=a192;
+  if (hg_res4) hg_res4[12]=a192;
   a137=(a124*a146);
   a248=(a108*a138);
   a137=(a137-a248);
@@ -6506,11 +6543,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a137=(a137-a248);
   a248=(a200*a080);
   a137=(a137+a248);
-  if (res[4]!=0) res[4][13]=a137;
-  if (res[4]!=0) res[4][14]=a251;
-  if (res[4]!=0) res[4][15]=a221;
-  if (res[4]!=0) res[4][16]=a121;
-  if (res[4]!=0) res[4][17]=a074;
+  if (hg_res4) hg_res4[13]=a137;
+  if (hg_res4) hg_res4[14]=a251;
+  if (hg_res4) hg_res4[15]=a221;
+  if (hg_res4) hg_res4[16]=a121;
+  if (hg_res4) hg_res4[17]=a074;
   a248=(a203*a220);
   a126=(a246*a048);
   a248=(a248-a126);
@@ -6522,7 +6559,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a248=(a248+a126);
   a126=(a046*a184);
   a248=(a248-a126);
-  if (res[4]!=0) res[4][18]=a248;
+  if (hg_res4) hg_res4[18]=a248;
   a126=(a124*a220);
   a174=(a108*a048);
   a126=(a126-a174);
@@ -6534,7 +6571,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126-a174);
   a174=(a200*a184);
   a126=(a126-a174);
-  if (res[4]!=0) res[4][19]=a126;
+  if (hg_res4) hg_res4[19]=a126;
   a174=(a138*a048);
   a068=(a146*a220);
   a174=(a174+a068);
@@ -6546,10 +6583,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a174=(a174+a068);
   a068=(a080*a184);
   a174=(a174-a068);
-  if (res[4]!=0) res[4][20]=a174;
-  if (res[4]!=0) res[4][21]=a186;
-  if (res[4]!=0) res[4][22]=a223;
-  if (res[4]!=0) res[4][23]=a234;
+  if (hg_res4) hg_res4[20]=a174;
+  if (hg_res4) hg_res4[21]=a186;
+  if (hg_res4) hg_res4[22]=a223;
+  if (hg_res4) hg_res4[23]=a234;
   a068=(a246*a244);
   a206=(a203*a235);
   a068=(a068+a206);
@@ -6561,7 +6598,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a068=(a068-a206);
   a206=(a046*a112);
   a068=(a068-a206);
-  if (res[4]!=0) res[4][24]=a068;
+  if (hg_res4) hg_res4[24]=a068;
   a206=(a108*a244);
   a081=(a124*a235);
   a206=(a206+a081);
@@ -6573,7 +6610,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a206+a081);
   a081=(a200*a112);
   a206=(a206-a081);
-  if (res[4]!=0) res[4][25]=a206;
+  if (hg_res4) hg_res4[25]=a206;
   a081=(a146*a235);
   a102=(a138*a244);
   a081=(a081-a102);
@@ -6585,7 +6622,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081-a102);
   a102=(a080*a112);
   a081=(a081-a102);
-  if (res[4]!=0) res[4][26]=a081;
+  if (hg_res4) hg_res4[26]=a081;
   a102=(a220*a235);
   a242=(a048*a244);
   a102=(a102-a242);
@@ -6597,9 +6634,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a102=(a102-a242);
   a242=(a184*a112);
   a102=(a102+a242);
-  if (res[4]!=0) res[4][27]=a102;
-  if (res[4]!=0) res[4][28]=a187;
-  if (res[4]!=0) res[4][29]=a061;
+  if (hg_res4) hg_res4[27]=a102;
+  if (hg_res4) hg_res4[28]=a187;
+  if (hg_res4) hg_res4[29]=a061;
   a246=(a246*a265);
   a246=(a246-a101);
   a203=(a203*a247);
@@ -6612,7 +6649,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a246=(a246-a045);
   a046=(a046*a056);
   a246=(a246-a046);
-  if (res[4]!=0) res[4][30]=a246;
+  if (hg_res4) hg_res4[30]=a246;
   a108=(a108*a265);
   a099=(a099+a108);
   a124=(a124*a247);
@@ -6625,7 +6662,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099+a175);
   a200=(a200*a056);
   a099=(a099-a200);
-  if (res[4]!=0) res[4][31]=a099;
+  if (hg_res4) hg_res4[31]=a099;
   a146=(a146*a247);
   a138=(a138*a265);
   a146=(a146-a138);
@@ -6637,7 +6674,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a146-a017);
   a080=(a080*a056);
   a146=(a146-a080);
-  if (res[4]!=0) res[4][32]=a146;
+  if (hg_res4) hg_res4[32]=a146;
   a220=(a220*a247);
   a048=(a048*a265);
   a220=(a220-a048);
@@ -6649,7 +6686,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=(a220-a196);
   a184=(a184*a056);
   a220=(a220+a184);
-  if (res[4]!=0) res[4][33]=a220;
+  if (hg_res4) hg_res4[33]=a220;
   a244=(a244*a265);
   a235=(a235*a247);
   a244=(a244+a235);
@@ -6661,20 +6698,20 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a244=(a244+a122);
   a112=(a112*a056);
   a244=(a244+a112);
-  if (res[4]!=0) res[4][34]=a244;
-  if (res[4]!=0) res[4][35]=a214;
+  if (hg_res4) hg_res4[34]=a244;
+  if (hg_res4) hg_res4[35]=a214;
   a182=(-a182);
-  if (res[5]!=0) res[5][0]=a182;
+  if (hg_res5) hg_res5[0]=a182;
   a085=(-a085);
-  if (res[5]!=0) res[5][1]=a085;
+  if (hg_res5) hg_res5[1]=a085;
   a225=(-a225);
-  if (res[5]!=0) res[5][2]=a225;
+  if (hg_res5) hg_res5[2]=a225;
   a210=(-a210);
-  if (res[5]!=0) res[5][3]=a210;
+  if (hg_res5) hg_res5[3]=a210;
   a241=(-a241);
-  if (res[5]!=0) res[5][4]=a241;
+  if (hg_res5) hg_res5[4]=a241;
   a151=(-a151);
-  if (res[5]!=0) res[5][5]=a151;
+  if (hg_res5) hg_res5[5]=a151;
   a151=(a152/a259);
   a241=(a160*a151);
   a241=(a029-a241);
@@ -7310,7 +7347,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a195=(a195+a054);
   a122=(a122-a195);
   a122=(a122/a056);
-  if (res[6]!=0) res[6][0]=a122;
+  if (hg_res6) hg_res6[0]=a122;
   a241=(a241/a056);
   a122=(a231*a241);
   a226=(a226-a122);
@@ -7361,7 +7398,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a122+a195);
   a241=(a241-a122);
   a241=(a241/a056);
-  if (res[6]!=0) res[6][1]=a241;
+  if (hg_res6) hg_res6[1]=a241;
   a210=(a210/a056);
   a241=(a231*a210);
   a205=(a205-a241);
@@ -7412,7 +7449,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a241=(a241+a122);
   a210=(a210-a241);
   a210=(a210/a056);
-  if (res[6]!=0) res[6][2]=a210;
+  if (hg_res6) hg_res6[2]=a210;
   a225=(a225/a056);
   a210=(a231*a225);
   a237=(a237-a210);
@@ -7463,7 +7500,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a210=(a210+a241);
   a225=(a225-a210);
   a225=(a225/a056);
-  if (res[6]!=0) res[6][3]=a225;
+  if (hg_res6) hg_res6[3]=a225;
   a085=(a085/a056);
   a225=(a231*a085);
   a235=(a235-a225);
@@ -7514,7 +7551,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a225=(a225+a210);
   a085=(a085-a225);
   a085=(a085/a056);
-  if (res[6]!=0) res[6][4]=a085;
+  if (hg_res6) hg_res6[4]=a085;
   a182=(a182/a056);
   a085=(a231*a182);
   a247=(a247-a085);
@@ -7565,31 +7602,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a231=(a231+a151);
   a182=(a182-a231);
   a182=(a182/a056);
-  if (res[6]!=0) res[6][5]=a182;
-  if (res[6]!=0) res[6][6]=a265;
-  if (res[6]!=0) res[6][7]=a226;
-  if (res[6]!=0) res[6][8]=a205;
-  if (res[6]!=0) res[6][9]=a237;
-  if (res[6]!=0) res[6][10]=a235;
-  if (res[6]!=0) res[6][11]=a247;
-  if (res[6]!=0) res[6][12]=a175;
-  if (res[6]!=0) res[6][13]=a017;
-  if (res[6]!=0) res[6][14]=a191;
-  if (res[6]!=0) res[6][15]=a009;
-  if (res[6]!=0) res[6][16]=a138;
-  if (res[6]!=0) res[6][17]=a200;
-  if (res[6]!=0) res[6][18]=a227;
-  if (res[6]!=0) res[6][19]=a043;
-  if (res[6]!=0) res[6][20]=a203;
-  if (res[6]!=0) res[6][21]=a101;
-  if (res[6]!=0) res[6][22]=a242;
-  if (res[6]!=0) res[6][23]=a113;
-  if (res[6]!=0) res[6][24]=a259;
-  if (res[6]!=0) res[6][25]=a132;
-  if (res[6]!=0) res[6][26]=a166;
-  if (res[6]!=0) res[6][27]=a155;
-  if (res[6]!=0) res[6][28]=a130;
-  if (res[6]!=0) res[6][29]=a010;
+  if (hg_res6) hg_res6[5]=a182;
+  if (hg_res6) hg_res6[6]=a265;
+  if (hg_res6) hg_res6[7]=a226;
+  if (hg_res6) hg_res6[8]=a205;
+  if (hg_res6) hg_res6[9]=a237;
+  if (hg_res6) hg_res6[10]=a235;
+  if (hg_res6) hg_res6[11]=a247;
+  if (hg_res6) hg_res6[12]=a175;
+  if (hg_res6) hg_res6[13]=a017;
+  if (hg_res6) hg_res6[14]=a191;
+  if (hg_res6) hg_res6[15]=a009;
+  if (hg_res6) hg_res6[16]=a138;
+  if (hg_res6) hg_res6[17]=a200;
+  if (hg_res6) hg_res6[18]=a227;
+  if (hg_res6) hg_res6[19]=a043;
+  if (hg_res6) hg_res6[20]=a203;
+  if (hg_res6) hg_res6[21]=a101;
+  if (hg_res6) hg_res6[22]=a242;
+  if (hg_res6) hg_res6[23]=a113;
+  if (hg_res6) hg_res6[24]=a259;
+  if (hg_res6) hg_res6[25]=a132;
+  if (hg_res6) hg_res6[26]=a166;
+  if (hg_res6) hg_res6[27]=a155;
+  if (hg_res6) hg_res6[28]=a130;
+  if (hg_res6) hg_res6[29]=a010;
   a010=(a240*a031);
   a030=(a030*a257);
   a010=(a010+a030);
@@ -7671,23 +7708,23 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=sqrt(a061);
   a010=(a010/a061);
   a010=(a010/a061);
-  if (res[7]!=0) res[7][0]=a010;
+  if (hg_res7) hg_res7[0]=a010;
   a228=(a228/a061);
   a228=(a228/a061);
-  if (res[7]!=0) res[7][1]=a228;
+  if (hg_res7) hg_res7[1]=a228;
   a198=(a198/a061);
   a198=(a198/a061);
-  if (res[7]!=0) res[7][2]=a198;
+  if (hg_res7) hg_res7[2]=a198;
   a190=(a190/a061);
   a190=(a190/a061);
-  if (res[7]!=0) res[7][3]=a190;
+  if (hg_res7) hg_res7[3]=a190;
   a133=(a133/a061);
   a133=(a133/a061);
-  if (res[7]!=0) res[7][4]=a133;
+  if (hg_res7) hg_res7[4]=a133;
   a094=(a094/a061);
   a094=(a094/a061);
-  if (res[7]!=0) res[7][5]=a094;
-  if (res[8]!=0) res[8][0]=a246;
+  if (hg_res7) hg_res7[5]=a094;
+  if (hg_res8) hg_res8[0]=a246;
   a094=casadi_fabs(a140);
   a120=casadi_fabs(a120);
   a094=casadi_fmax(a094,a120);
@@ -7762,7 +7799,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a246=(a246/a160);
   a112=casadi_fmin(a112,a246);
   a140=casadi_fmin(a140,a112);
-  if (res[9]!=0) res[9][0]=a140;
+  if (hg_res9) hg_res9[0]=a140;
   a140=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a112=0.;
   a246=(a152*a031);
@@ -7918,7 +7955,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031/a167);
   a112=casadi_fmax(a112,a031);
   a140=(a140-a112);
-  if (res[10]!=0) res[10][0]=a140;
+  if (hg_res10) hg_res10[0]=a140;
   return 0;
 }
 
@@ -8028,18 +8065,21 @@ CASADI_SYMBOL_EXPORT int panda_push_unknown_env_control_work_bytes(casadi_int *s
 
 /* panda_push_unknown_env_control_safe:(q[7],q_dot[7])->(tau_safe[7]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=2.2180472489699999e-02;
   a00=sin(a00);
   a03=(a02*a00);
   a04=8.8844724872000000e-02;
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=sin(a05);
   a07=9.8100000000000005e+00;
   a08=(a07*a00);
@@ -8050,9 +8090,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a05*a08);
   a10=(a10*a08);
   a04=(a04+a10);
-  a10=arg[0]? arg[0][3] : 0;
+  a10=hg_arg0[3];
   a11=sin(a10);
-  a12=arg[0]? arg[0][4] : 0;
+  a12=hg_arg0[4];
   a13=cos(a12);
   a14=5.0343472489999999e-02;
   a15=(a11*a08);
@@ -8071,9 +8111,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18-a19);
   a19=(a17*a18);
   a16=(a16-a19);
-  a19=arg[0]? arg[0][5] : 0;
+  a19=hg_arg0[5];
   a20=cos(a19);
-  a21=arg[0]? arg[0][6] : 0;
+  a21=hg_arg0[6];
   a22=cos(a21);
   a23=1.5027794863400001e-01;
   a21=sin(a21);
@@ -8271,10 +8311,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a00*a02);
   a03=(a03-a02);
   a02=2.4217023019405910e+00;
-  a34=arg[1]? arg[1][0] : 0;
+  a34=hg_arg1[0];
   a02=(a02*a34);
   a03=(a03-a02);
-  if (res[0]!=0) res[0][0]=a03;
+  if (hg_res0) hg_res0[0]=a03;
   a03=-1.8226700140319999e-01;
   a03=(a03*a00);
   a00=-1.9933866692460001e-02;
@@ -8290,36 +8330,36 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a39=(a39-a35);
   a03=(a03+a39);
   a39=5.7140530426508462e+01;
-  a35=arg[1]? arg[1][1] : 0;
+  a35=hg_arg1[1];
   a39=(a39*a35);
   a03=(a03-a39);
-  if (res[0]!=0) res[0][1]=a03;
+  if (hg_res0) hg_res0[1]=a03;
   a03=1.6749533321524686e+00;
-  a39=arg[1]? arg[1][2] : 0;
+  a39=hg_arg1[2];
   a03=(a03*a39);
   a04=(a04-a03);
-  if (res[0]!=0) res[0][2]=a04;
+  if (hg_res0) hg_res0[2]=a04;
   a04=1.2661219294393382e+01;
-  a03=arg[1]? arg[1][3] : 0;
+  a03=hg_arg1[3];
   a04=(a04*a03);
   a26=(a26-a04);
-  if (res[0]!=0) res[0][3]=a26;
+  if (hg_res0) hg_res0[3]=a26;
   a26=8.0311411553303957e-01;
-  a04=arg[1]? arg[1][4] : 0;
+  a04=hg_arg1[4];
   a26=(a26*a04);
   a28=(a28-a26);
-  if (res[0]!=0) res[0][4]=a28;
+  if (hg_res0) hg_res0[4]=a28;
   a28=1.0608247311204566e+00;
-  a26=arg[1]? arg[1][5] : 0;
+  a26=hg_arg1[5];
   a28=(a28*a26);
   a36=(a36-a28);
-  if (res[0]!=0) res[0][5]=a36;
+  if (hg_res0) hg_res0[5]=a36;
   a36=1.3368303934721892e-01;
-  a28=arg[1]? arg[1][6] : 0;
+  a28=hg_arg1[6];
   a36=(a36*a28);
   a32=(a32+a36);
   a32=(-a32);
-  if (res[0]!=0) res[0][6]=a32;
+  if (hg_res0) hg_res0[6]=a32;
   return 0;
 }
 
@@ -8399,6 +8439,22 @@ CASADI_SYMBOL_EXPORT int panda_push_unknown_env_control_safe_work_bytes(casadi_i
 
 /* panda_push_unknown_env_contact:(S1[6x5],T2[6],Phi_r[6x6],b_r[6],f_r[6],Phi_e[6x6],b_e[6],b_c[6])->(a1_r[5],a2_r,f2_c,a2_e,a_r[6],f_c[6],pivot_ratio,orthogonality) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -8413,35 +8469,35 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129, a130, a131;
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146, a147, a148, a149, a150, a151, a152, a153, a154, a155;
-  a000=arg[0]? arg[0][0] : 0;
-  a001=arg[2]? arg[2][0] : 0;
+  a000=hg_arg0[0];
+  a001=hg_arg2[0];
   a002=HYBRIDGEN_FLOOR;
   a003=casadi_fmax(a001,a002);
   a003=sqrt(a003);
   a004=(a000/a003);
-  a005=arg[2]? arg[2][1] : 0;
+  a005=hg_arg2[1];
   a006=(a005/a003);
-  a007=arg[0]? arg[0][1] : 0;
+  a007=hg_arg0[1];
   a008=(a006*a004);
   a008=(a007-a008);
-  a009=arg[2]? arg[2][7] : 0;
+  a009=hg_arg2[7];
   a010=casadi_sq(a006);
   a010=(a009-a010);
   a011=casadi_fmax(a010,a002);
   a011=sqrt(a011);
   a008=(a008/a011);
-  a012=arg[2]? arg[2][8] : 0;
-  a013=arg[2]? arg[2][2] : 0;
+  a012=hg_arg2[8];
+  a013=hg_arg2[2];
   a014=(a013/a003);
   a015=(a014*a006);
   a015=(a012-a015);
   a015=(a015/a011);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=(a014*a004);
   a018=(a015*a008);
   a017=(a017+a018);
   a017=(a016-a017);
-  a018=arg[2]? arg[2][14] : 0;
+  a018=hg_arg2[14];
   a019=casadi_sq(a014);
   a020=casadi_sq(a015);
   a019=(a019+a020);
@@ -8449,11 +8505,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=casadi_fmax(a019,a002);
   a020=sqrt(a020);
   a017=(a017/a020);
-  a021=arg[2]? arg[2][15] : 0;
-  a022=arg[2]? arg[2][3] : 0;
+  a021=hg_arg2[15];
+  a022=hg_arg2[3];
   a023=(a022/a003);
   a024=(a023*a014);
-  a025=arg[2]? arg[2][9] : 0;
+  a025=hg_arg2[9];
   a026=(a023*a006);
   a026=(a025-a026);
   a026=(a026/a011);
@@ -8461,14 +8517,14 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a024=(a024+a027);
   a024=(a021-a024);
   a024=(a024/a020);
-  a027=arg[0]? arg[0][3] : 0;
+  a027=hg_arg0[3];
   a028=(a023*a004);
   a029=(a026*a008);
   a028=(a028+a029);
   a029=(a024*a017);
   a028=(a028+a029);
   a028=(a027-a028);
-  a029=arg[2]? arg[2][21] : 0;
+  a029=hg_arg2[21];
   a030=casadi_sq(a023);
   a031=casadi_sq(a026);
   a030=(a030+a031);
@@ -8478,17 +8534,17 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=casadi_fmax(a030,a002);
   a031=sqrt(a031);
   a028=(a028/a031);
-  a032=arg[2]? arg[2][22] : 0;
-  a033=arg[2]? arg[2][4] : 0;
+  a032=hg_arg2[22];
+  a033=hg_arg2[4];
   a034=(a033/a003);
   a035=(a034*a023);
-  a036=arg[2]? arg[2][10] : 0;
+  a036=hg_arg2[10];
   a037=(a034*a006);
   a037=(a036-a037);
   a037=(a037/a011);
   a038=(a037*a026);
   a035=(a035+a038);
-  a038=arg[2]? arg[2][16] : 0;
+  a038=hg_arg2[16];
   a039=(a034*a014);
   a040=(a037*a015);
   a039=(a039+a040);
@@ -8498,7 +8554,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a035+a040);
   a035=(a032-a035);
   a035=(a035/a031);
-  a040=arg[0]? arg[0][4] : 0;
+  a040=hg_arg0[4];
   a041=(a034*a004);
   a042=(a037*a008);
   a041=(a041+a042);
@@ -8507,7 +8563,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a035*a028);
   a041=(a041+a042);
   a041=(a040-a041);
-  a042=arg[2]? arg[2][28] : 0;
+  a042=hg_arg2[28];
   a043=casadi_sq(a034);
   a044=casadi_sq(a037);
   a043=(a043+a044);
@@ -8519,17 +8575,17 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=casadi_fmax(a043,a002);
   a044=sqrt(a044);
   a041=(a041/a044);
-  a045=arg[2]? arg[2][29] : 0;
-  a046=arg[2]? arg[2][5] : 0;
+  a045=hg_arg2[29];
+  a046=hg_arg2[5];
   a047=(a046/a003);
   a048=(a047*a034);
-  a049=arg[2]? arg[2][11] : 0;
+  a049=hg_arg2[11];
   a050=(a047*a006);
   a050=(a049-a050);
   a050=(a050/a011);
   a051=(a050*a037);
   a048=(a048+a051);
-  a051=arg[2]? arg[2][17] : 0;
+  a051=hg_arg2[17];
   a052=(a047*a014);
   a053=(a050*a015);
   a052=(a052+a053);
@@ -8537,7 +8593,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a052=(a052/a020);
   a053=(a052*a039);
   a048=(a048+a053);
-  a053=arg[2]? arg[2][23] : 0;
+  a053=hg_arg2[23];
   a054=(a047*a023);
   a055=(a050*a026);
   a054=(a054+a055);
@@ -8549,7 +8605,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a048+a055);
   a048=(a045-a048);
   a048=(a048/a044);
-  a055=arg[0]? arg[0][5] : 0;
+  a055=hg_arg0[5];
   a056=(a047*a004);
   a057=(a050*a008);
   a056=(a056+a057);
@@ -8560,7 +8616,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a048*a041);
   a056=(a056+a057);
   a056=(a055-a056);
-  a057=arg[2]? arg[2][35] : 0;
+  a057=hg_arg2[35];
   a058=casadi_sq(a047);
   a059=casadi_sq(a050);
   a058=(a058+a059);
@@ -8624,21 +8680,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=casadi_fmax(a060,a002);
   a061=sqrt(a061);
   a062=(a004/a061);
-  a063=arg[0]? arg[0][6] : 0;
+  a063=hg_arg0[6];
   a064=(a063*a004);
-  a065=arg[0]? arg[0][7] : 0;
+  a065=hg_arg0[7];
   a066=(a065*a008);
   a064=(a064+a066);
-  a066=arg[0]? arg[0][8] : 0;
+  a066=hg_arg0[8];
   a067=(a066*a017);
   a064=(a064+a067);
-  a067=arg[0]? arg[0][9] : 0;
+  a067=hg_arg0[9];
   a068=(a067*a028);
   a064=(a064+a068);
-  a068=arg[0]? arg[0][10] : 0;
+  a068=hg_arg0[10];
   a069=(a068*a041);
   a064=(a064+a069);
-  a069=arg[0]? arg[0][11] : 0;
+  a069=hg_arg0[11];
   a070=(a069*a056);
   a064=(a064+a070);
   a064=(a064/a061);
@@ -8732,21 +8788,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=casadi_fmax(a078,a002);
   a079=sqrt(a079);
   a076=(a076/a079);
-  a080=arg[0]? arg[0][12] : 0;
+  a080=hg_arg0[12];
   a081=(a080*a070);
-  a082=arg[0]? arg[0][13] : 0;
+  a082=hg_arg0[13];
   a083=(a082*a071);
   a081=(a081+a083);
-  a083=arg[0]? arg[0][14] : 0;
+  a083=hg_arg0[14];
   a084=(a083*a072);
   a081=(a081+a084);
-  a084=arg[0]? arg[0][15] : 0;
+  a084=hg_arg0[15];
   a085=(a084*a073);
   a081=(a081+a085);
-  a085=arg[0]? arg[0][16] : 0;
+  a085=hg_arg0[16];
   a086=(a085*a074);
   a081=(a081+a086);
-  a086=arg[0]? arg[0][17] : 0;
+  a086=hg_arg0[17];
   a087=(a086*a075);
   a081=(a081+a087);
   a087=(a080*a004);
@@ -8858,21 +8914,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=casadi_fmax(a096,a002);
   a097=sqrt(a097);
   a094=(a094/a097);
-  a098=arg[0]? arg[0][18] : 0;
+  a098=hg_arg0[18];
   a099=(a098*a088);
-  a100=arg[0]? arg[0][19] : 0;
+  a100=hg_arg0[19];
   a101=(a100*a089);
   a099=(a099+a101);
-  a101=arg[0]? arg[0][20] : 0;
+  a101=hg_arg0[20];
   a102=(a101*a090);
   a099=(a099+a102);
-  a102=arg[0]? arg[0][21] : 0;
+  a102=hg_arg0[21];
   a103=(a102*a091);
   a099=(a099+a103);
-  a103=arg[0]? arg[0][22] : 0;
+  a103=hg_arg0[22];
   a104=(a103*a092);
   a099=(a099+a104);
-  a104=arg[0]? arg[0][23] : 0;
+  a104=hg_arg0[23];
   a105=(a104*a093);
   a099=(a099+a105);
   a105=(a098*a004);
@@ -9004,21 +9060,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=casadi_fmax(a115,a002);
   a116=sqrt(a116);
   a113=(a113/a116);
-  a117=arg[0]? arg[0][24] : 0;
+  a117=hg_arg0[24];
   a106=(a117*a106);
-  a118=arg[0]? arg[0][25] : 0;
+  a118=hg_arg0[25];
   a119=(a118*a108);
   a106=(a106+a119);
-  a119=arg[0]? arg[0][26] : 0;
+  a119=hg_arg0[26];
   a120=(a119*a109);
   a106=(a106+a120);
-  a120=arg[0]? arg[0][27] : 0;
+  a120=hg_arg0[27];
   a121=(a120*a110);
   a106=(a106+a121);
-  a121=arg[0]? arg[0][28] : 0;
+  a121=hg_arg0[28];
   a122=(a121*a111);
   a106=(a106+a122);
-  a122=arg[0]? arg[0][29] : 0;
+  a122=hg_arg0[29];
   a123=(a122*a112);
   a106=(a106+a123);
   a004=(a117*a004);
@@ -9198,7 +9254,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a062-a034);
   a062=(a062/a061);
   a034=(a001*a062);
-  a023=arg[2]? arg[2][6] : 0;
+  a023=hg_arg2[6];
   a008=(a008/a061);
   a014=(a064*a008);
   a071=(a071-a014);
@@ -9251,7 +9307,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008/a061);
   a014=(a023*a008);
   a034=(a034+a014);
-  a014=arg[2]? arg[2][12] : 0;
+  a014=hg_arg2[12];
   a017=(a017/a061);
   a011=(a064*a017);
   a072=(a072-a011);
@@ -9304,7 +9360,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017/a061);
   a011=(a014*a017);
   a034=(a034+a011);
-  a011=arg[2]? arg[2][18] : 0;
+  a011=hg_arg2[18];
   a028=(a028/a061);
   a015=(a064*a028);
   a073=(a073-a015);
@@ -9357,7 +9413,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028/a061);
   a015=(a011*a028);
   a034=(a034+a015);
-  a015=arg[2]? arg[2][24] : 0;
+  a015=hg_arg2[24];
   a041=(a041/a061);
   a050=(a064*a041);
   a074=(a074-a050);
@@ -9410,7 +9466,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041/a061);
   a050=(a015*a041);
   a034=(a034+a050);
-  a050=arg[2]? arg[2][30] : 0;
+  a050=hg_arg2[30];
   a056=(a056/a061);
   a037=(a064*a056);
   a075=(a075-a037);
@@ -9467,16 +9523,16 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a005*a062);
   a004=(a009*a008);
   a064=(a064+a004);
-  a004=arg[2]? arg[2][13] : 0;
+  a004=hg_arg2[13];
   a105=(a004*a017);
   a064=(a064+a105);
-  a105=arg[2]? arg[2][19] : 0;
+  a105=hg_arg2[19];
   a087=(a105*a028);
   a064=(a064+a087);
-  a087=arg[2]? arg[2][25] : 0;
+  a087=hg_arg2[25];
   a079=(a087*a041);
   a064=(a064+a079);
-  a079=arg[2]? arg[2][31] : 0;
+  a079=hg_arg2[31];
   a081=(a079*a056);
   a064=(a064+a081);
   a081=(a008*a064);
@@ -9486,13 +9542,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081+a070);
   a070=(a018*a017);
   a081=(a081+a070);
-  a070=arg[2]? arg[2][20] : 0;
+  a070=hg_arg2[20];
   a107=(a070*a028);
   a081=(a081+a107);
-  a107=arg[2]? arg[2][26] : 0;
+  a107=hg_arg2[26];
   a097=(a107*a041);
   a081=(a081+a097);
-  a097=arg[2]? arg[2][32] : 0;
+  a097=hg_arg2[32];
   a099=(a097*a056);
   a081=(a081+a099);
   a099=(a017*a081);
@@ -9504,10 +9560,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099+a088);
   a088=(a029*a028);
   a099=(a099+a088);
-  a088=arg[2]? arg[2][27] : 0;
+  a088=hg_arg2[27];
   a116=(a088*a041);
   a099=(a099+a116);
-  a116=arg[2]? arg[2][33] : 0;
+  a116=hg_arg2[33];
   a106=(a116*a056);
   a099=(a099+a106);
   a106=(a028*a099);
@@ -9521,7 +9577,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a106=(a106+a047);
   a047=(a042*a041);
   a106=(a106+a047);
-  a047=arg[2]? arg[2][34] : 0;
+  a047=hg_arg2[34];
   a037=(a047*a056);
   a106=(a106+a037);
   a037=(a041*a106);
@@ -9539,21 +9595,21 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037+a026);
   a026=(a056*a037);
   a061=(a061+a026);
-  a026=arg[4]? arg[4][0] : 0;
+  a026=hg_arg4[0];
   a020=(a000*a026);
-  a024=arg[4]? arg[4][1] : 0;
+  a024=hg_arg4[1];
   a052=(a007*a024);
   a020=(a020+a052);
-  a052=arg[4]? arg[4][2] : 0;
+  a052=hg_arg4[2];
   a039=(a016*a052);
   a020=(a020+a039);
-  a039=arg[4]? arg[4][3] : 0;
+  a039=hg_arg4[3];
   a031=(a027*a039);
   a020=(a020+a031);
-  a031=arg[4]? arg[4][4] : 0;
+  a031=hg_arg4[4];
   a035=(a040*a031);
   a020=(a020+a035);
-  a035=arg[4]? arg[4][5] : 0;
+  a035=hg_arg4[5];
   a054=(a055*a035);
   a020=(a020+a054);
   a061=(a061*a020);
@@ -9917,25 +9973,25 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a153=(a153+a154);
   a147=(a147*a153);
   a061=(a061+a147);
-  a147=arg[3]? arg[3][0] : 0;
+  a147=hg_arg3[0];
   a062=(a062*a147);
-  a154=arg[3]? arg[3][1] : 0;
+  a154=hg_arg3[1];
   a008=(a008*a154);
   a062=(a062+a008);
-  a008=arg[3]? arg[3][2] : 0;
+  a008=hg_arg3[2];
   a017=(a017*a008);
   a062=(a062+a017);
-  a017=arg[3]? arg[3][3] : 0;
+  a017=hg_arg3[3];
   a028=(a028*a017);
   a062=(a062+a028);
-  a028=arg[3]? arg[3][4] : 0;
+  a028=hg_arg3[4];
   a041=(a041*a028);
   a062=(a062+a041);
-  a041=arg[3]? arg[3][5] : 0;
+  a041=hg_arg3[5];
   a056=(a056*a041);
   a062=(a062+a056);
   a061=(a061+a062);
-  if (res[0]!=0) res[0][0]=a061;
+  if (hg_res0) hg_res0[0]=a061;
   a062=(a076*a034);
   a056=(a071*a064);
   a062=(a062+a056);
@@ -10012,7 +10068,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075*a041);
   a076=(a076+a075);
   a062=(a062+a076);
-  if (res[0]!=0) res[0][1]=a062;
+  if (hg_res0) hg_res0[1]=a062;
   a076=(a094*a034);
   a075=(a089*a064);
   a076=(a076+a075);
@@ -10089,7 +10145,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a093=(a093*a041);
   a094=(a094+a093);
   a076=(a076+a094);
-  if (res[0]!=0) res[0][2]=a076;
+  if (hg_res0) hg_res0[2]=a076;
   a094=(a113*a034);
   a093=(a108*a064);
   a094=(a094+a093);
@@ -10166,7 +10222,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112*a041);
   a113=(a113+a112);
   a094=(a094+a113);
-  if (res[0]!=0) res[0][3]=a094;
+  if (hg_res0) hg_res0[3]=a094;
   a034=(a003*a034);
   a064=(a124*a064);
   a034=(a034+a064);
@@ -10243,22 +10299,22 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a128*a041);
   a003=(a003+a128);
   a034=(a034+a003);
-  if (res[0]!=0) res[0][4]=a034;
-  a003=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[4]=a034;
+  a003=hg_arg1[0];
   a128=(a001*a003);
-  a127=arg[1]? arg[1][1] : 0;
+  a127=hg_arg1[1];
   a023=(a023*a127);
   a128=(a128+a023);
-  a023=arg[1]? arg[1][2] : 0;
+  a023=hg_arg1[2];
   a014=(a014*a023);
   a128=(a128+a014);
-  a014=arg[1]? arg[1][3] : 0;
+  a014=hg_arg1[3];
   a011=(a011*a014);
   a128=(a128+a011);
-  a011=arg[1]? arg[1][4] : 0;
+  a011=hg_arg1[4];
   a015=(a015*a011);
   a128=(a128+a015);
-  a015=arg[1]? arg[1][5] : 0;
+  a015=hg_arg1[5];
   a050=(a050*a015);
   a128=(a128+a050);
   a050=(a003*a128);
@@ -10365,151 +10421,151 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a015*a041);
   a147=(a147+a041);
   a035=(a035+a147);
-  a041=arg[6]? arg[6][0] : 0;
+  a041=hg_arg6[0];
   a041=(a003*a041);
-  a028=arg[6]? arg[6][1] : 0;
+  a028=hg_arg6[1];
   a028=(a127*a028);
   a041=(a041+a028);
-  a028=arg[6]? arg[6][2] : 0;
+  a028=hg_arg6[2];
   a028=(a023*a028);
   a041=(a041+a028);
-  a028=arg[6]? arg[6][3] : 0;
+  a028=hg_arg6[3];
   a028=(a014*a028);
   a041=(a041+a028);
-  a028=arg[6]? arg[6][4] : 0;
+  a028=hg_arg6[4];
   a028=(a011*a028);
   a041=(a041+a028);
-  a028=arg[6]? arg[6][5] : 0;
+  a028=hg_arg6[5];
   a028=(a015*a028);
   a041=(a041+a028);
   a035=(a035-a041);
-  a028=arg[7]? arg[7][0] : 0;
+  a028=hg_arg7[0];
   a028=(a003*a028);
-  a017=arg[7]? arg[7][1] : 0;
+  a017=hg_arg7[1];
   a017=(a127*a017);
   a028=(a028+a017);
-  a017=arg[7]? arg[7][2] : 0;
+  a017=hg_arg7[2];
   a017=(a023*a017);
   a028=(a028+a017);
-  a017=arg[7]? arg[7][3] : 0;
+  a017=hg_arg7[3];
   a017=(a014*a017);
   a028=(a028+a017);
-  a017=arg[7]? arg[7][4] : 0;
+  a017=hg_arg7[4];
   a017=(a011*a017);
   a028=(a028+a017);
-  a017=arg[7]? arg[7][5] : 0;
+  a017=hg_arg7[5];
   a017=(a015*a017);
   a028=(a028+a017);
   a035=(a035-a028);
-  a028=arg[5]? arg[5][0] : 0;
+  a028=hg_arg5[0];
   a028=(a028*a003);
-  a017=arg[5]? arg[5][6] : 0;
+  a017=hg_arg5[6];
   a017=(a017*a127);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][12] : 0;
+  a017=hg_arg5[12];
   a017=(a017*a023);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][18] : 0;
+  a017=hg_arg5[18];
   a017=(a017*a014);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][24] : 0;
+  a017=hg_arg5[24];
   a017=(a017*a011);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][30] : 0;
+  a017=hg_arg5[30];
   a017=(a017*a015);
   a028=(a028+a017);
   a028=(a003*a028);
-  a017=arg[5]? arg[5][1] : 0;
+  a017=hg_arg5[1];
   a017=(a017*a003);
-  a008=arg[5]? arg[5][7] : 0;
+  a008=hg_arg5[7];
   a008=(a008*a127);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][13] : 0;
+  a008=hg_arg5[13];
   a008=(a008*a023);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][19] : 0;
+  a008=hg_arg5[19];
   a008=(a008*a014);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][25] : 0;
+  a008=hg_arg5[25];
   a008=(a008*a011);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][31] : 0;
+  a008=hg_arg5[31];
   a008=(a008*a015);
   a017=(a017+a008);
   a017=(a127*a017);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][2] : 0;
+  a017=hg_arg5[2];
   a017=(a017*a003);
-  a008=arg[5]? arg[5][8] : 0;
+  a008=hg_arg5[8];
   a008=(a008*a127);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][14] : 0;
+  a008=hg_arg5[14];
   a008=(a008*a023);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][20] : 0;
+  a008=hg_arg5[20];
   a008=(a008*a014);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][26] : 0;
+  a008=hg_arg5[26];
   a008=(a008*a011);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][32] : 0;
+  a008=hg_arg5[32];
   a008=(a008*a015);
   a017=(a017+a008);
   a017=(a023*a017);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][3] : 0;
+  a017=hg_arg5[3];
   a017=(a017*a003);
-  a008=arg[5]? arg[5][9] : 0;
+  a008=hg_arg5[9];
   a008=(a008*a127);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][15] : 0;
+  a008=hg_arg5[15];
   a008=(a008*a023);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][21] : 0;
+  a008=hg_arg5[21];
   a008=(a008*a014);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][27] : 0;
+  a008=hg_arg5[27];
   a008=(a008*a011);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][33] : 0;
+  a008=hg_arg5[33];
   a008=(a008*a015);
   a017=(a017+a008);
   a017=(a014*a017);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][4] : 0;
+  a017=hg_arg5[4];
   a017=(a017*a003);
-  a008=arg[5]? arg[5][10] : 0;
+  a008=hg_arg5[10];
   a008=(a008*a127);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][16] : 0;
+  a008=hg_arg5[16];
   a008=(a008*a023);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][22] : 0;
+  a008=hg_arg5[22];
   a008=(a008*a014);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][28] : 0;
+  a008=hg_arg5[28];
   a008=(a008*a011);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][34] : 0;
+  a008=hg_arg5[34];
   a008=(a008*a015);
   a017=(a017+a008);
   a017=(a011*a017);
   a028=(a028+a017);
-  a017=arg[5]? arg[5][5] : 0;
+  a017=hg_arg5[5];
   a017=(a017*a003);
-  a008=arg[5]? arg[5][11] : 0;
+  a008=hg_arg5[11];
   a008=(a008*a127);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][17] : 0;
+  a008=hg_arg5[17];
   a008=(a008*a023);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][23] : 0;
+  a008=hg_arg5[23];
   a008=(a008*a014);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][29] : 0;
+  a008=hg_arg5[29];
   a008=(a008*a011);
   a017=(a017+a008);
-  a008=arg[5]? arg[5][35] : 0;
+  a008=hg_arg5[35];
   a008=(a008*a015);
   a017=(a017+a008);
   a017=(a015*a017);
@@ -10522,11 +10578,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a035);
   a026=(a050*a026);
   a026=(a026+a147);
-  if (res[1]!=0) res[1][0]=a026;
-  if (res[2]!=0) res[2][0]=a035;
+  if (hg_res1) hg_res1[0]=a026;
+  if (hg_res2) hg_res2[0]=a035;
   a028=(a028*a035);
   a028=(a028+a041);
-  if (res[3]!=0) res[3][0]=a028;
+  if (hg_res3) hg_res3[0]=a028;
   a028=(a000*a061);
   a041=(a063*a062);
   a028=(a028+a041);
@@ -10538,7 +10594,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a041);
   a128=(a128*a026);
   a028=(a028+a128);
-  if (res[4]!=0) res[4][0]=a028;
+  if (hg_res4) hg_res4[0]=a028;
   a028=(a007*a061);
   a128=(a065*a062);
   a028=(a028+a128);
@@ -10550,7 +10606,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a128);
   a005=(a005*a026);
   a028=(a028+a005);
-  if (res[4]!=0) res[4][1]=a028;
+  if (hg_res4) hg_res4[1]=a028;
   a028=(a016*a061);
   a005=(a066*a062);
   a028=(a028+a005);
@@ -10562,7 +10618,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a005);
   a013=(a013*a026);
   a028=(a028+a013);
-  if (res[4]!=0) res[4][2]=a028;
+  if (hg_res4) hg_res4[2]=a028;
   a028=(a027*a061);
   a013=(a067*a062);
   a028=(a028+a013);
@@ -10574,7 +10630,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a013);
   a022=(a022*a026);
   a028=(a028+a022);
-  if (res[4]!=0) res[4][3]=a028;
+  if (hg_res4) hg_res4[3]=a028;
   a028=(a040*a061);
   a022=(a068*a062);
   a028=(a028+a022);
@@ -10586,7 +10642,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a022);
   a033=(a033*a026);
   a028=(a028+a033);
-  if (res[4]!=0) res[4][4]=a028;
+  if (hg_res4) hg_res4[4]=a028;
   a061=(a055*a061);
   a062=(a069*a062);
   a061=(a061+a062);
@@ -10598,19 +10654,19 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a061+a034);
   a046=(a046*a026);
   a061=(a061+a046);
-  if (res[4]!=0) res[4][5]=a061;
+  if (hg_res4) hg_res4[5]=a061;
   a061=(a003*a035);
-  if (res[5]!=0) res[5][0]=a061;
+  if (hg_res5) hg_res5[0]=a061;
   a061=(a127*a035);
-  if (res[5]!=0) res[5][1]=a061;
+  if (hg_res5) hg_res5[1]=a061;
   a061=(a023*a035);
-  if (res[5]!=0) res[5][2]=a061;
+  if (hg_res5) hg_res5[2]=a061;
   a061=(a014*a035);
-  if (res[5]!=0) res[5][3]=a061;
+  if (hg_res5) hg_res5[3]=a061;
   a061=(a011*a035);
-  if (res[5]!=0) res[5][4]=a061;
+  if (hg_res5) hg_res5[4]=a061;
   a035=(a015*a035);
-  if (res[5]!=0) res[5][5]=a035;
+  if (hg_res5) hg_res5[5]=a035;
   a035=casadi_fabs(a001);
   a009=casadi_fabs(a009);
   a035=casadi_fmax(a035,a009);
@@ -10662,7 +10718,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=casadi_fmax(a060,a002);
   a017=(a017/a060);
   a001=casadi_fmin(a001,a017);
-  if (res[6]!=0) res[6][0]=a001;
+  if (hg_res6) hg_res6[0]=a001;
   a001=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a017=0.;
   a060=(a000*a003);
@@ -10818,7 +10874,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=(a003/a117);
   a017=casadi_fmax(a017,a003);
   a001=(a001-a017);
-  if (res[7]!=0) res[7][0]=a001;
+  if (hg_res7) hg_res7[0]=a001;
   return 0;
 }
 
@@ -10924,6 +10980,13 @@ CASADI_SYMBOL_EXPORT int panda_push_unknown_env_contact_work_bytes(casadi_int *s
 
 /* panda_push_special_basis:(S1[6x5],T2[6],Phi_r[6x6])->(T1[6x5],S2[6],pivot_ratio,orthogonality) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -10936,35 +10999,35 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122, a123, a124, a125, a126, a127, a128, a129;
-  a000=arg[0]? arg[0][0] : 0;
-  a001=arg[2]? arg[2][0] : 0;
+  a000=hg_arg0[0];
+  a001=hg_arg2[0];
   a002=HYBRIDGEN_FLOOR;
   a003=casadi_fmax(a001,a002);
   a003=sqrt(a003);
   a004=(a000/a003);
-  a005=arg[2]? arg[2][1] : 0;
+  a005=hg_arg2[1];
   a006=(a005/a003);
-  a007=arg[0]? arg[0][1] : 0;
+  a007=hg_arg0[1];
   a008=(a006*a004);
   a008=(a007-a008);
-  a009=arg[2]? arg[2][7] : 0;
+  a009=hg_arg2[7];
   a010=casadi_sq(a006);
   a010=(a009-a010);
   a011=casadi_fmax(a010,a002);
   a011=sqrt(a011);
   a008=(a008/a011);
-  a012=arg[2]? arg[2][8] : 0;
-  a013=arg[2]? arg[2][2] : 0;
+  a012=hg_arg2[8];
+  a013=hg_arg2[2];
   a014=(a013/a003);
   a015=(a014*a006);
   a015=(a012-a015);
   a015=(a015/a011);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=(a014*a004);
   a018=(a015*a008);
   a017=(a017+a018);
   a017=(a016-a017);
-  a018=arg[2]? arg[2][14] : 0;
+  a018=hg_arg2[14];
   a019=casadi_sq(a014);
   a020=casadi_sq(a015);
   a019=(a019+a020);
@@ -10972,11 +11035,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=casadi_fmax(a019,a002);
   a020=sqrt(a020);
   a017=(a017/a020);
-  a021=arg[2]? arg[2][15] : 0;
-  a022=arg[2]? arg[2][3] : 0;
+  a021=hg_arg2[15];
+  a022=hg_arg2[3];
   a023=(a022/a003);
   a024=(a023*a014);
-  a025=arg[2]? arg[2][9] : 0;
+  a025=hg_arg2[9];
   a026=(a023*a006);
   a026=(a025-a026);
   a026=(a026/a011);
@@ -10984,14 +11047,14 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a024=(a024+a027);
   a024=(a021-a024);
   a024=(a024/a020);
-  a027=arg[0]? arg[0][3] : 0;
+  a027=hg_arg0[3];
   a028=(a023*a004);
   a029=(a026*a008);
   a028=(a028+a029);
   a029=(a024*a017);
   a028=(a028+a029);
   a028=(a027-a028);
-  a029=arg[2]? arg[2][21] : 0;
+  a029=hg_arg2[21];
   a030=casadi_sq(a023);
   a031=casadi_sq(a026);
   a030=(a030+a031);
@@ -11001,17 +11064,17 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=casadi_fmax(a030,a002);
   a031=sqrt(a031);
   a028=(a028/a031);
-  a032=arg[2]? arg[2][22] : 0;
-  a033=arg[2]? arg[2][4] : 0;
+  a032=hg_arg2[22];
+  a033=hg_arg2[4];
   a034=(a033/a003);
   a035=(a034*a023);
-  a036=arg[2]? arg[2][10] : 0;
+  a036=hg_arg2[10];
   a037=(a034*a006);
   a037=(a036-a037);
   a037=(a037/a011);
   a038=(a037*a026);
   a035=(a035+a038);
-  a038=arg[2]? arg[2][16] : 0;
+  a038=hg_arg2[16];
   a039=(a034*a014);
   a040=(a037*a015);
   a039=(a039+a040);
@@ -11021,7 +11084,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a035+a040);
   a035=(a032-a035);
   a035=(a035/a031);
-  a040=arg[0]? arg[0][4] : 0;
+  a040=hg_arg0[4];
   a041=(a034*a004);
   a042=(a037*a008);
   a041=(a041+a042);
@@ -11030,7 +11093,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a035*a028);
   a041=(a041+a042);
   a041=(a040-a041);
-  a042=arg[2]? arg[2][28] : 0;
+  a042=hg_arg2[28];
   a043=casadi_sq(a034);
   a044=casadi_sq(a037);
   a043=(a043+a044);
@@ -11042,17 +11105,17 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=casadi_fmax(a043,a002);
   a044=sqrt(a044);
   a041=(a041/a044);
-  a045=arg[2]? arg[2][29] : 0;
-  a046=arg[2]? arg[2][5] : 0;
+  a045=hg_arg2[29];
+  a046=hg_arg2[5];
   a047=(a046/a003);
   a048=(a047*a034);
-  a049=arg[2]? arg[2][11] : 0;
+  a049=hg_arg2[11];
   a050=(a047*a006);
   a050=(a049-a050);
   a050=(a050/a011);
   a051=(a050*a037);
   a048=(a048+a051);
-  a051=arg[2]? arg[2][17] : 0;
+  a051=hg_arg2[17];
   a052=(a047*a014);
   a053=(a050*a015);
   a052=(a052+a053);
@@ -11060,7 +11123,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a052=(a052/a020);
   a053=(a052*a039);
   a048=(a048+a053);
-  a053=arg[2]? arg[2][23] : 0;
+  a053=hg_arg2[23];
   a054=(a047*a023);
   a055=(a050*a026);
   a054=(a054+a055);
@@ -11072,7 +11135,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a048+a055);
   a048=(a045-a048);
   a048=(a048/a044);
-  a055=arg[0]? arg[0][5] : 0;
+  a055=hg_arg0[5];
   a056=(a047*a004);
   a057=(a050*a008);
   a056=(a056+a057);
@@ -11083,7 +11146,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a048*a041);
   a056=(a056+a057);
   a056=(a055-a056);
-  a057=arg[2]? arg[2][35] : 0;
+  a057=hg_arg2[35];
   a058=casadi_sq(a047);
   a059=casadi_sq(a050);
   a058=(a058+a059);
@@ -11147,21 +11210,21 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=casadi_fmax(a060,a002);
   a061=sqrt(a061);
   a062=(a004/a061);
-  a063=arg[0]? arg[0][6] : 0;
+  a063=hg_arg0[6];
   a064=(a063*a004);
-  a065=arg[0]? arg[0][7] : 0;
+  a065=hg_arg0[7];
   a066=(a065*a008);
   a064=(a064+a066);
-  a066=arg[0]? arg[0][8] : 0;
+  a066=hg_arg0[8];
   a067=(a066*a017);
   a064=(a064+a067);
-  a067=arg[0]? arg[0][9] : 0;
+  a067=hg_arg0[9];
   a068=(a067*a028);
   a064=(a064+a068);
-  a068=arg[0]? arg[0][10] : 0;
+  a068=hg_arg0[10];
   a069=(a068*a041);
   a064=(a064+a069);
-  a069=arg[0]? arg[0][11] : 0;
+  a069=hg_arg0[11];
   a070=(a069*a056);
   a064=(a064+a070);
   a064=(a064/a061);
@@ -11255,21 +11318,21 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=casadi_fmax(a078,a002);
   a079=sqrt(a079);
   a076=(a076/a079);
-  a080=arg[0]? arg[0][12] : 0;
+  a080=hg_arg0[12];
   a081=(a080*a070);
-  a082=arg[0]? arg[0][13] : 0;
+  a082=hg_arg0[13];
   a083=(a082*a071);
   a081=(a081+a083);
-  a083=arg[0]? arg[0][14] : 0;
+  a083=hg_arg0[14];
   a084=(a083*a072);
   a081=(a081+a084);
-  a084=arg[0]? arg[0][15] : 0;
+  a084=hg_arg0[15];
   a085=(a084*a073);
   a081=(a081+a085);
-  a085=arg[0]? arg[0][16] : 0;
+  a085=hg_arg0[16];
   a086=(a085*a074);
   a081=(a081+a086);
-  a086=arg[0]? arg[0][17] : 0;
+  a086=hg_arg0[17];
   a087=(a086*a075);
   a081=(a081+a087);
   a087=(a080*a004);
@@ -11381,21 +11444,21 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=casadi_fmax(a096,a002);
   a097=sqrt(a097);
   a094=(a094/a097);
-  a098=arg[0]? arg[0][18] : 0;
+  a098=hg_arg0[18];
   a099=(a098*a088);
-  a100=arg[0]? arg[0][19] : 0;
+  a100=hg_arg0[19];
   a101=(a100*a089);
   a099=(a099+a101);
-  a101=arg[0]? arg[0][20] : 0;
+  a101=hg_arg0[20];
   a102=(a101*a090);
   a099=(a099+a102);
-  a102=arg[0]? arg[0][21] : 0;
+  a102=hg_arg0[21];
   a103=(a102*a091);
   a099=(a099+a103);
-  a103=arg[0]? arg[0][22] : 0;
+  a103=hg_arg0[22];
   a104=(a103*a092);
   a099=(a099+a104);
-  a104=arg[0]? arg[0][23] : 0;
+  a104=hg_arg0[23];
   a105=(a104*a093);
   a099=(a099+a105);
   a105=(a098*a004);
@@ -11527,21 +11590,21 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=casadi_fmax(a115,a002);
   a116=sqrt(a116);
   a113=(a113/a116);
-  a117=arg[0]? arg[0][24] : 0;
+  a117=hg_arg0[24];
   a106=(a117*a106);
-  a118=arg[0]? arg[0][25] : 0;
+  a118=hg_arg0[25];
   a119=(a118*a108);
   a106=(a106+a119);
-  a119=arg[0]? arg[0][26] : 0;
+  a119=hg_arg0[26];
   a120=(a119*a109);
   a106=(a106+a120);
-  a120=arg[0]? arg[0][27] : 0;
+  a120=hg_arg0[27];
   a121=(a120*a110);
   a106=(a106+a121);
-  a121=arg[0]? arg[0][28] : 0;
+  a121=hg_arg0[28];
   a122=(a121*a111);
   a106=(a106+a122);
-  a122=arg[0]? arg[0][29] : 0;
+  a122=hg_arg0[29];
   a123=(a122*a112);
   a106=(a106+a123);
   a004=(a117*a004);
@@ -11720,7 +11783,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034+a023);
   a062=(a062-a034);
   a062=(a062/a061);
-  if (res[0]!=0) res[0][0]=a062;
+  if (hg_res0) hg_res0[0]=a062;
   a008=(a008/a061);
   a062=(a064*a008);
   a071=(a071-a062);
@@ -11771,7 +11834,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a062+a034);
   a008=(a008-a062);
   a008=(a008/a061);
-  if (res[0]!=0) res[0][1]=a008;
+  if (hg_res0) hg_res0[1]=a008;
   a017=(a017/a061);
   a008=(a064*a017);
   a072=(a072-a008);
@@ -11822,7 +11885,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a062);
   a017=(a017-a008);
   a017=(a017/a061);
-  if (res[0]!=0) res[0][2]=a017;
+  if (hg_res0) hg_res0[2]=a017;
   a028=(a028/a061);
   a017=(a064*a028);
   a073=(a073-a017);
@@ -11873,7 +11936,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a008);
   a028=(a028-a017);
   a028=(a028/a061);
-  if (res[0]!=0) res[0][3]=a028;
+  if (hg_res0) hg_res0[3]=a028;
   a041=(a041/a061);
   a028=(a064*a041);
   a074=(a074-a028);
@@ -11924,7 +11987,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a017);
   a041=(a041-a028);
   a041=(a041/a061);
-  if (res[0]!=0) res[0][4]=a041;
+  if (hg_res0) hg_res0[4]=a041;
   a056=(a056/a061);
   a041=(a064*a056);
   a075=(a075-a041);
@@ -11975,67 +12038,67 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064+a004);
   a056=(a056-a064);
   a056=(a056/a061);
-  if (res[0]!=0) res[0][5]=a056;
-  if (res[0]!=0) res[0][6]=a076;
-  if (res[0]!=0) res[0][7]=a071;
-  if (res[0]!=0) res[0][8]=a072;
-  if (res[0]!=0) res[0][9]=a073;
-  if (res[0]!=0) res[0][10]=a074;
-  if (res[0]!=0) res[0][11]=a075;
-  if (res[0]!=0) res[0][12]=a094;
-  if (res[0]!=0) res[0][13]=a089;
-  if (res[0]!=0) res[0][14]=a090;
-  if (res[0]!=0) res[0][15]=a091;
-  if (res[0]!=0) res[0][16]=a092;
-  if (res[0]!=0) res[0][17]=a093;
-  if (res[0]!=0) res[0][18]=a113;
-  if (res[0]!=0) res[0][19]=a108;
-  if (res[0]!=0) res[0][20]=a109;
-  if (res[0]!=0) res[0][21]=a110;
-  if (res[0]!=0) res[0][22]=a111;
-  if (res[0]!=0) res[0][23]=a112;
-  if (res[0]!=0) res[0][24]=a003;
-  if (res[0]!=0) res[0][25]=a124;
-  if (res[0]!=0) res[0][26]=a125;
-  if (res[0]!=0) res[0][27]=a126;
-  if (res[0]!=0) res[0][28]=a127;
-  if (res[0]!=0) res[0][29]=a128;
-  a128=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[5]=a056;
+  if (hg_res0) hg_res0[6]=a076;
+  if (hg_res0) hg_res0[7]=a071;
+  if (hg_res0) hg_res0[8]=a072;
+  if (hg_res0) hg_res0[9]=a073;
+  if (hg_res0) hg_res0[10]=a074;
+  if (hg_res0) hg_res0[11]=a075;
+  if (hg_res0) hg_res0[12]=a094;
+  if (hg_res0) hg_res0[13]=a089;
+  if (hg_res0) hg_res0[14]=a090;
+  if (hg_res0) hg_res0[15]=a091;
+  if (hg_res0) hg_res0[16]=a092;
+  if (hg_res0) hg_res0[17]=a093;
+  if (hg_res0) hg_res0[18]=a113;
+  if (hg_res0) hg_res0[19]=a108;
+  if (hg_res0) hg_res0[20]=a109;
+  if (hg_res0) hg_res0[21]=a110;
+  if (hg_res0) hg_res0[22]=a111;
+  if (hg_res0) hg_res0[23]=a112;
+  if (hg_res0) hg_res0[24]=a003;
+  if (hg_res0) hg_res0[25]=a124;
+  if (hg_res0) hg_res0[26]=a125;
+  if (hg_res0) hg_res0[27]=a126;
+  if (hg_res0) hg_res0[28]=a127;
+  if (hg_res0) hg_res0[29]=a128;
+  a128=hg_arg1[0];
   a127=(a001*a128);
-  a126=arg[2]? arg[2][6] : 0;
-  a125=arg[1]? arg[1][1] : 0;
+  a126=hg_arg2[6];
+  a125=hg_arg1[1];
   a126=(a126*a125);
   a127=(a127+a126);
-  a126=arg[2]? arg[2][12] : 0;
-  a124=arg[1]? arg[1][2] : 0;
+  a126=hg_arg2[12];
+  a124=hg_arg1[2];
   a126=(a126*a124);
   a127=(a127+a126);
-  a126=arg[2]? arg[2][18] : 0;
-  a003=arg[1]? arg[1][3] : 0;
+  a126=hg_arg2[18];
+  a003=hg_arg1[3];
   a126=(a126*a003);
   a127=(a127+a126);
-  a126=arg[2]? arg[2][24] : 0;
-  a112=arg[1]? arg[1][4] : 0;
+  a126=hg_arg2[24];
+  a112=hg_arg1[4];
   a126=(a126*a112);
   a127=(a127+a126);
-  a126=arg[2]? arg[2][30] : 0;
-  a111=arg[1]? arg[1][5] : 0;
+  a126=hg_arg2[30];
+  a111=hg_arg1[5];
   a126=(a126*a111);
   a127=(a127+a126);
   a126=(a128*a127);
   a005=(a005*a128);
   a110=(a009*a125);
   a005=(a005+a110);
-  a110=arg[2]? arg[2][13] : 0;
+  a110=hg_arg2[13];
   a110=(a110*a124);
   a005=(a005+a110);
-  a110=arg[2]? arg[2][19] : 0;
+  a110=hg_arg2[19];
   a110=(a110*a003);
   a005=(a005+a110);
-  a110=arg[2]? arg[2][25] : 0;
+  a110=hg_arg2[25];
   a110=(a110*a112);
   a005=(a005+a110);
-  a110=arg[2]? arg[2][31] : 0;
+  a110=hg_arg2[31];
   a110=(a110*a111);
   a005=(a005+a110);
   a110=(a125*a005);
@@ -12045,13 +12108,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=(a013+a012);
   a012=(a018*a124);
   a013=(a013+a012);
-  a012=arg[2]? arg[2][20] : 0;
+  a012=hg_arg2[20];
   a012=(a012*a003);
   a013=(a013+a012);
-  a012=arg[2]? arg[2][26] : 0;
+  a012=hg_arg2[26];
   a012=(a012*a112);
   a013=(a013+a012);
-  a012=arg[2]? arg[2][32] : 0;
+  a012=hg_arg2[32];
   a012=(a012*a111);
   a013=(a013+a012);
   a012=(a124*a013);
@@ -12063,10 +12126,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022+a021);
   a021=(a029*a003);
   a022=(a022+a021);
-  a021=arg[2]? arg[2][27] : 0;
+  a021=hg_arg2[27];
   a021=(a021*a112);
   a022=(a022+a021);
-  a021=arg[2]? arg[2][33] : 0;
+  a021=hg_arg2[33];
   a021=(a021*a111);
   a022=(a022+a021);
   a021=(a003*a022);
@@ -12080,7 +12143,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033+a032);
   a032=(a042*a112);
   a033=(a033+a032);
-  a032=arg[2]? arg[2][34] : 0;
+  a032=hg_arg2[34];
   a032=(a032*a111);
   a033=(a033+a032);
   a032=(a112*a033);
@@ -12102,22 +12165,22 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=sqrt(a045);
   a127=(a127/a045);
   a127=(a127/a045);
-  if (res[1]!=0) res[1][0]=a127;
+  if (hg_res1) hg_res1[0]=a127;
   a005=(a005/a045);
   a005=(a005/a045);
-  if (res[1]!=0) res[1][1]=a005;
+  if (hg_res1) hg_res1[1]=a005;
   a013=(a013/a045);
   a013=(a013/a045);
-  if (res[1]!=0) res[1][2]=a013;
+  if (hg_res1) hg_res1[2]=a013;
   a022=(a022/a045);
   a022=(a022/a045);
-  if (res[1]!=0) res[1][3]=a022;
+  if (hg_res1) hg_res1[3]=a022;
   a033=(a033/a045);
   a033=(a033/a045);
-  if (res[1]!=0) res[1][4]=a033;
+  if (hg_res1) hg_res1[4]=a033;
   a046=(a046/a045);
   a046=(a046/a045);
-  if (res[1]!=0) res[1][5]=a046;
+  if (hg_res1) hg_res1[5]=a046;
   a046=casadi_fabs(a001);
   a009=casadi_fabs(a009);
   a046=casadi_fmax(a046,a009);
@@ -12165,7 +12228,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126/a006);
   a060=casadi_fmin(a060,a126);
   a001=casadi_fmin(a001,a060);
-  if (res[2]!=0) res[2][0]=a001;
+  if (hg_res2) hg_res2[0]=a001;
   a001=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a060=0.;
   a126=(a000*a128);
@@ -12321,7 +12384,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a128/a117);
   a060=casadi_fmax(a060,a128);
   a001=(a001-a060);
-  if (res[3]!=0) res[3][0]=a001;
+  if (hg_res3) hg_res3[0]=a001;
   return 0;
 }
 
@@ -12414,6 +12477,9 @@ CASADI_SYMBOL_EXPORT int panda_push_special_basis_work_bytes(casadi_int *sz_arg,
 
 #include "panda_push.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -12460,22 +12526,67 @@ CASADI_SYMBOL_EXPORT int panda_push_special_basis_work_bytes(casadi_int *sz_arg,
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_push_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_push_bits;
+#else
+typedef uint64_t panda_push_bits;
+#endif
+typedef char panda_push_bits_match[sizeof(panda_push_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_push_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_PUSH_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_push_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_PUSH_TINY_INPUT;
-  return any;
+/* One entry of panda_push_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_push_scan1(const unsigned char* b, panda_push_bits* hi, panda_push_bits* lo) {
+  panda_push_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_push_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_push_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_push_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_PUSH_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_PUSH_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_push_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_PUSH_TINY_INPUT;
+  panda_push_bits m_inf, m_tiny, hi = 0, lo = (panda_push_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_push_bits)(m_inf << 1);
+  m_tiny = (panda_push_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_push_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_push_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_push_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_push_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_push_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_push_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_PUSH_TINY_INPUT in magnitude set to 0. */
@@ -12485,32 +12596,43 @@ static void panda_push_flush(casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int panda_push_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int panda_push_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!panda_push_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12593,11 +12715,17 @@ static void panda_push_dynamics_zero(panda_push_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_dynamics_in_dense[sizeof(panda_push_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_dynamics_out_dense[sizeof(panda_push_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynamics_out* out, panda_push_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_push_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.q, 7);
     panda_push_flush(work->flushed.q_dot, 7);
@@ -12612,7 +12740,7 @@ int panda_push_dynamics_eval(const panda_push_dynamics_in* in, panda_push_dynami
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_push_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
-  if (!panda_push_finite(out->M, 49) || !panda_push_finite(out->h, 7) || !panda_push_finite(out->g, 7) || !panda_push_finite(out->oMf, 16) || !panda_push_finite(out->J, 42) || !panda_push_finite(out->J_dot_q_dot, 6)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 127)) { panda_push_dynamics_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_PUSH_STATUS_OK;
 }
 
@@ -12653,12 +12781,18 @@ static void panda_push_contact_zero(panda_push_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_contact_in_dense[sizeof(panda_push_contact_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_contact_out_dense[sizeof(panda_push_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_out* out, panda_push_contact_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->v_e, 6)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7) || panda_push_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = panda_push_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.q, 7);
     panda_push_flush(work->flushed.q_dot, 7);
@@ -12675,7 +12809,7 @@ int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_
   work->res[4] = out->pivot_ratio;
   if (panda_push_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->N, 6) || !panda_push_finite(out->T, 30) || !panda_push_finite(out->T_dot_beta, 6) || !panda_push_finite(out->theta, 6) || !panda_push_finite(out->pivot_ratio, 1)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 49)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
@@ -12753,12 +12887,18 @@ static int panda_push_unknown_env_control_refuse(const panda_push_unknown_env_co
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_unknown_env_control_in_dense[sizeof(panda_push_unknown_env_control_in) == 63 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_unknown_env_control_out_dense[sizeof(panda_push_unknown_env_control_out) == 108 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in* in, panda_push_unknown_env_control_out* out, panda_push_unknown_env_control_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_control_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->q, 7) || !panda_push_finite(in->q_dot, 7) || !panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->u_m, 5) || !panda_push_finite(in->u_f, 1) || !panda_push_finite(in->tau_0, 7)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_INPUT);
-  if (panda_push_tiny(in->q, 7) || panda_push_tiny(in->q_dot, 7) || panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->u_m, 5) || panda_push_tiny(in->u_f, 1) || panda_push_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_push_scan(in, 63);  /* every input, one pass */
+  if (scan < 0) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.q, 7);
     panda_push_flush(work->flushed.q_dot, 7);
@@ -12790,7 +12930,7 @@ int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in*
   if (panda_push_unknown_env_control(work->arg, work->res, work->iw, work->w, 0)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->tau, 7) || !panda_push_finite(out->tau_unsaturated, 7) || !panda_push_finite(out->tau_safe, 7) || !panda_push_finite(out->f_r, 6) || !panda_push_finite(out->Phi_r, 36) || !panda_push_finite(out->b_r, 6) || !panda_push_finite(out->T1, 30) || !panda_push_finite(out->S2, 6) || !panda_push_finite(out->Phi_22_r, 1) || !panda_push_finite(out->pivot_ratio, 1) || !panda_push_finite(out->orthogonality, 1)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_OUTPUT);
+  if (!panda_push_finite(out, 108)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -12849,12 +12989,18 @@ static void panda_push_unknown_env_contact_zero(panda_push_unknown_env_contact_o
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_unknown_env_contact_in_dense[sizeof(panda_push_unknown_env_contact_in) == 132 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_unknown_env_contact_out_dense[sizeof(panda_push_unknown_env_contact_out) == 22 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in* in, panda_push_unknown_env_contact_out* out, panda_push_unknown_env_contact_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->Phi_r, 36) || !panda_push_finite(in->b_r, 6) || !panda_push_finite(in->f_r, 6) || !panda_push_finite(in->Phi_e, 36) || !panda_push_finite(in->b_e, 6) || !panda_push_finite(in->b_c, 6)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->Phi_r, 36) || panda_push_tiny(in->b_r, 6) || panda_push_tiny(in->f_r, 6) || panda_push_tiny(in->Phi_e, 36) || panda_push_tiny(in->b_e, 6) || panda_push_tiny(in->b_c, 6)) {  /* read as 0 */
+  scan = panda_push_scan(in, 132);  /* every input, one pass */
+  if (scan < 0) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.S1, 30);
     panda_push_flush(work->flushed.T2, 6);
@@ -12887,7 +13033,7 @@ int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in*
   if (panda_push_unknown_env_contact(work->arg, work->res, work->iw, work->w, 0)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->a1_r, 5) || !panda_push_finite(out->a2_r, 1) || !panda_push_finite(out->f2_c, 1) || !panda_push_finite(out->a2_e, 1) || !panda_push_finite(out->a_r, 6) || !panda_push_finite(out->f_c, 6) || !panda_push_finite(out->pivot_ratio, 1) || !panda_push_finite(out->orthogonality, 1)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 22)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
@@ -12929,12 +13075,18 @@ static void panda_push_special_basis_zero(panda_push_special_basis_out* out) {
   for (k = 0; k < 1; ++k) out->orthogonality[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_push_special_basis_in_dense[sizeof(panda_push_special_basis_in) == 72 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_push_special_basis_out_dense[sizeof(panda_push_special_basis_out) == 38 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_push_special_basis_out* out, panda_push_special_basis_workspace* work) {
+  int scan;
   int status = PANDA_PUSH_STATUS_OK;
   if (!out) return PANDA_PUSH_STATUS_NULL_POINTER;
   if (!in || !work) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NULL_POINTER; }
-  if (!panda_push_finite(in->S1, 30) || !panda_push_finite(in->T2, 6) || !panda_push_finite(in->Phi_r, 36)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
-  if (panda_push_tiny(in->S1, 30) || panda_push_tiny(in->T2, 6) || panda_push_tiny(in->Phi_r, 36)) {  /* read as 0 */
+  scan = panda_push_scan(in, 72);  /* every input, one pass */
+  if (scan < 0) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_push_flush(work->flushed.S1, 30);
     panda_push_flush(work->flushed.T2, 6);
@@ -12952,7 +13104,7 @@ int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_p
   if (panda_push_special_basis(work->arg, work->res, work->iw, work->w, 0)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_EVAL_FAILED; }
   if (!(out->orthogonality[0] > 0)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_INVALID_INPUT; }  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_push_finite(out->T1, 30) || !panda_push_finite(out->S2, 6) || !panda_push_finite(out->pivot_ratio, 1) || !panda_push_finite(out->orthogonality, 1)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_push_finite(out, 38)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;

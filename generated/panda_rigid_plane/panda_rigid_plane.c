@@ -158,7 +158,18 @@ static const casadi_int casadi_s8[3] = {6, 6, 1};
 static const casadi_int casadi_s9[3] = {3, 3, 1};
 
 /* panda_rigid_plane_dynamics:(q[7],q_dot[7])->(M[7x7],h[7],g[7],oMf[4x4],J[6x7],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -177,23 +188,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a168, a169, a170, a171, a172, a173, a174, a175, a176, a177, a178, a179;
   casadi_real a180, a181, a182, a183, a184, a185, a186, a187, a188;
   a000=9.2131637772112241e-03;
-  a001=arg[0]? arg[0][1] : 0;
+  a001=hg_arg0[1];
   a002=sin(a001);
   a003=8.5035116240215498e-03;
-  a004=arg[0]? arg[0][2] : 0;
+  a004=hg_arg0[2];
   a005=cos(a004);
   a006=5.6494926014070829e-02;
-  a007=arg[0]? arg[0][3] : 0;
+  a007=hg_arg0[3];
   a008=cos(a007);
   a009=6.7677270250859886e-02;
-  a010=arg[0]? arg[0][4] : 0;
+  a010=hg_arg0[4];
   a011=cos(a010);
   a012=3.9427570958035521e-02;
-  a013=arg[0]? arg[0][5] : 0;
+  a013=hg_arg0[5];
   a014=cos(a013);
   a015=2.4804603581707906e-03;
   a016=3.1633343190949584e-02;
-  a017=arg[0]? arg[0][6] : 0;
+  a017=hg_arg0[6];
   a018=cos(a017);
   a019=(a016*a018);
   a020=3.9139128168424792e-04;
@@ -588,7 +599,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111*a001);
   a094=(a094+a111);
   a000=(a000+a094);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a000=1.0261101821008169e-02;
   a088=(a088*a004);
   a029=(a029*a005);
@@ -608,11 +619,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a001*a046);
   a088=(a088+a046);
   a088=(-a088);
-  if (res[0]!=0) res[0][1]=a088;
+  if (hg_res0) hg_res0[1]=a088;
   a046=(a001*a058);
   a103=(a002*a103);
   a046=(a046-a103);
-  if (res[0]!=0) res[0][2]=a046;
+  if (hg_res0) hg_res0[2]=a046;
   a103=(a001*a048);
   a023=(a005*a025);
   a030=(a032+a030);
@@ -624,7 +635,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023-a079);
   a023=(a002*a023);
   a103=(a103-a023);
-  if (res[0]!=0) res[0][3]=a103;
+  if (hg_res0) hg_res0[3]=a103;
   a078=(a078-a075);
   a075=(a068*a078);
   a036=(a036+a075);
@@ -656,7 +667,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023-a026);
   a023=(a002*a023);
   a079=(a079-a023);
-  if (res[0]!=0) res[0][4]=a079;
+  if (hg_res0) hg_res0[4]=a079;
   a023=(a011*a039);
   a026=(a010*a055);
   a023=(a023+a026);
@@ -705,7 +716,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069+a026);
   a069=(a002*a069);
   a083=(a083-a069);
-  if (res[0]!=0) res[0][5]=a083;
+  if (hg_res0) hg_res0[5]=a083;
   a069=(a014*a034);
   a026=-6.6841519673609458e-03;
   a039=-2.0344399586617969e-03;
@@ -769,8 +780,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026+a039);
   a026=(a002*a026);
   a117=(a117-a026);
-  if (res[0]!=0) res[0][6]=a117;
-  if (res[0]!=0) res[0][7]=a088;
+  if (hg_res0) hg_res0[6]=a117;
+  if (hg_res0) hg_res0[7]=a088;
   a088=2.6534991901690206e-02;
   a082=(a004*a082);
   a091=(a005*a091);
@@ -784,21 +795,21 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=(a082-a105);
   a082=(a082-a104);
   a082=(a088+a082);
-  if (res[0]!=0) res[0][8]=a082;
+  if (hg_res0) hg_res0[8]=a082;
   a070=(a004*a070);
   a047=(a005*a047);
   a070=(a070+a047);
   a093=(a093+a067);
   a093=(a101*a093);
   a070=(a070+a093);
-  if (res[0]!=0) res[0][9]=a070;
+  if (hg_res0) hg_res0[9]=a070;
   a025=(a004*a025);
   a030=(a005*a030);
   a025=(a025-a030);
   a066=(a005*a066);
   a066=(a101*a066);
   a025=(a025+a066);
-  if (res[0]!=0) res[0][10]=a025;
+  if (hg_res0) hg_res0[10]=a025;
   a036=(a004*a036);
   a065=(a005*a065);
   a036=(a036+a065);
@@ -807,7 +818,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a078-a057);
   a078=(a101*a078);
   a036=(a036-a078);
-  if (res[0]!=0) res[0][11]=a036;
+  if (hg_res0) hg_res0[11]=a036;
   a023=(a004*a023);
   a043=(a005*a043);
   a023=(a023-a043);
@@ -816,7 +827,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111-a064);
   a111=(a101*a111);
   a023=(a023-a111);
-  if (res[0]!=0) res[0][12]=a023;
+  if (hg_res0) hg_res0[12]=a023;
   a041=(a004*a041);
   a069=(a005*a069);
   a041=(a041-a069);
@@ -825,47 +836,47 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a056=(a056+a115);
   a056=(a101*a056);
   a041=(a041-a056);
-  if (res[0]!=0) res[0][13]=a041;
-  if (res[0]!=0) res[0][14]=a046;
-  if (res[0]!=0) res[0][15]=a070;
-  if (res[0]!=0) res[0][16]=a058;
-  if (res[0]!=0) res[0][17]=a048;
-  if (res[0]!=0) res[0][18]=a075;
-  if (res[0]!=0) res[0][19]=a100;
-  if (res[0]!=0) res[0][20]=a116;
-  if (res[0]!=0) res[0][21]=a103;
-  if (res[0]!=0) res[0][22]=a025;
-  if (res[0]!=0) res[0][23]=a048;
-  if (res[0]!=0) res[0][24]=a032;
-  if (res[0]!=0) res[0][25]=a094;
-  if (res[0]!=0) res[0][26]=a113;
-  if (res[0]!=0) res[0][27]=a118;
-  if (res[0]!=0) res[0][28]=a079;
-  if (res[0]!=0) res[0][29]=a036;
-  if (res[0]!=0) res[0][30]=a075;
-  if (res[0]!=0) res[0][31]=a094;
-  if (res[0]!=0) res[0][32]=a022;
-  if (res[0]!=0) res[0][33]=a019;
-  if (res[0]!=0) res[0][34]=a034;
-  if (res[0]!=0) res[0][35]=a083;
-  if (res[0]!=0) res[0][36]=a023;
-  if (res[0]!=0) res[0][37]=a100;
-  if (res[0]!=0) res[0][38]=a113;
-  if (res[0]!=0) res[0][39]=a019;
-  if (res[0]!=0) res[0][40]=a055;
-  if (res[0]!=0) res[0][41]=a051;
-  if (res[0]!=0) res[0][42]=a117;
-  if (res[0]!=0) res[0][43]=a041;
-  if (res[0]!=0) res[0][44]=a116;
-  if (res[0]!=0) res[0][45]=a118;
-  if (res[0]!=0) res[0][46]=a034;
-  if (res[0]!=0) res[0][47]=a051;
-  if (res[0]!=0) res[0][48]=a038;
+  if (hg_res0) hg_res0[13]=a041;
+  if (hg_res0) hg_res0[14]=a046;
+  if (hg_res0) hg_res0[15]=a070;
+  if (hg_res0) hg_res0[16]=a058;
+  if (hg_res0) hg_res0[17]=a048;
+  if (hg_res0) hg_res0[18]=a075;
+  if (hg_res0) hg_res0[19]=a100;
+  if (hg_res0) hg_res0[20]=a116;
+  if (hg_res0) hg_res0[21]=a103;
+  if (hg_res0) hg_res0[22]=a025;
+  if (hg_res0) hg_res0[23]=a048;
+  if (hg_res0) hg_res0[24]=a032;
+  if (hg_res0) hg_res0[25]=a094;
+  if (hg_res0) hg_res0[26]=a113;
+  if (hg_res0) hg_res0[27]=a118;
+  if (hg_res0) hg_res0[28]=a079;
+  if (hg_res0) hg_res0[29]=a036;
+  if (hg_res0) hg_res0[30]=a075;
+  if (hg_res0) hg_res0[31]=a094;
+  if (hg_res0) hg_res0[32]=a022;
+  if (hg_res0) hg_res0[33]=a019;
+  if (hg_res0) hg_res0[34]=a034;
+  if (hg_res0) hg_res0[35]=a083;
+  if (hg_res0) hg_res0[36]=a023;
+  if (hg_res0) hg_res0[37]=a100;
+  if (hg_res0) hg_res0[38]=a113;
+  if (hg_res0) hg_res0[39]=a019;
+  if (hg_res0) hg_res0[40]=a055;
+  if (hg_res0) hg_res0[41]=a051;
+  if (hg_res0) hg_res0[42]=a117;
+  if (hg_res0) hg_res0[43]=a041;
+  if (hg_res0) hg_res0[44]=a116;
+  if (hg_res0) hg_res0[45]=a118;
+  if (hg_res0) hg_res0[46]=a034;
+  if (hg_res0) hg_res0[47]=a051;
+  if (hg_res0) hg_res0[48]=a038;
   a051=2.2180472489699999e-02;
   a034=(a051*a001);
-  a118=arg[1]? arg[1][0] : 0;
+  a118=hg_arg1[0];
   a116=(a002*a118);
-  a041=arg[1]? arg[1][1] : 0;
+  a041=hg_arg1[1];
   a117=(a116*a041);
   a055=(a107*a117);
   a118=(a001*a118);
@@ -900,7 +911,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a101*a116);
   a025=(a004*a048);
   a032=(a032+a025);
-  a025=arg[1]? arg[1][2] : 0;
+  a025=hg_arg1[2];
   a103=(a032*a025);
   a036=(a036+a103);
   a058=(a102*a036);
@@ -958,7 +969,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a008*a111);
   a057=(a007*a069);
   a078=(a078-a057);
-  a057=arg[1]? arg[1][3] : 0;
+  a057=hg_arg1[3];
   a065=(a078*a057);
   a056=(a056+a065);
   a065=(a009*a056);
@@ -1066,7 +1077,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=(a099+a133);
   a134=(a011*a133);
   a132=(a132-a134);
-  a134=arg[1]? arg[1][4] : 0;
+  a134=hg_arg1[4];
   a135=(a132*a134);
   a128=(a128+a135);
   a136=(a021*a128);
@@ -1149,7 +1160,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a014*a132);
   a149=(a013*a138);
   a130=(a130+a149);
-  a149=arg[1]? arg[1][5] : 0;
+  a149=hg_arg1[5];
   a150=(a130*a149);
   a148=(a148-a150);
   a151=(a077*a148);
@@ -1223,7 +1234,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a018*a158);
   a164=(a017*a155);
   a162=(a162-a164);
-  a164=arg[1]? arg[1][6] : 0;
+  a164=hg_arg1[6];
   a165=(a162*a164);
   a157=(a157+a165);
   a165=(a016*a157);
@@ -1795,7 +1806,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a001*a044);
   a055=(a055+a044);
   a055=(-a055);
-  if (res[1]!=0) res[1][0]=a055;
+  if (hg_res1) hg_res1[0]=a055;
   a055=-1.8226700140319999e-01;
   a055=(a055*a002);
   a044=-1.9933866692460001e-02;
@@ -1818,12 +1829,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a101*a123);
   a058=(a058-a123);
   a029=(a029+a058);
-  if (res[1]!=0) res[1][1]=a029;
-  if (res[1]!=0) res[1][2]=a036;
-  if (res[1]!=0) res[1][3]=a109;
-  if (res[1]!=0) res[1][4]=a072;
-  if (res[1]!=0) res[1][5]=a012;
-  if (res[1]!=0) res[1][6]=a027;
+  if (hg_res1) hg_res1[1]=a029;
+  if (hg_res1) hg_res1[2]=a036;
+  if (hg_res1) hg_res1[3]=a109;
+  if (hg_res1) hg_res1[4]=a072;
+  if (hg_res1) hg_res1[5]=a012;
+  if (hg_res1) hg_res1[6]=a027;
   a087=(a087*a022);
   a112=(a112*a083);
   a087=(a087+a112);
@@ -2005,7 +2016,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034+a146);
   a034=(a002*a034);
   a051=(a051-a034);
-  if (res[2]!=0) res[2][0]=a051;
+  if (hg_res2) hg_res2[0]=a051;
   a113=(a004*a113);
   a102=(a005*a102);
   a113=(a113-a102);
@@ -2015,15 +2026,15 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a101*a023);
   a113=(a113-a023);
   a055=(a055+a113);
-  if (res[2]!=0) res[2][1]=a055;
-  if (res[2]!=0) res[2][2]=a087;
-  if (res[2]!=0) res[2][3]=a031;
-  if (res[2]!=0) res[2][4]=a074;
-  if (res[2]!=0) res[2][5]=a062;
+  if (hg_res2) hg_res2[1]=a055;
+  if (hg_res2) hg_res2[2]=a087;
+  if (hg_res2) hg_res2[3]=a031;
+  if (hg_res2) hg_res2[4]=a074;
+  if (hg_res2) hg_res2[5]=a062;
   a040=(-a040);
-  if (res[2]!=0) res[2][6]=a040;
+  if (hg_res2) hg_res2[6]=a040;
   a040=7.0710678118654746e-01;
-  a062=arg[0]? arg[0][0] : 0;
+  a062=hg_arg0[0];
   a074=cos(a062);
   a031=(a074*a001);
   a087=(a031*a005);
@@ -2059,7 +2070,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123-a022);
   a022=(a083*a123);
   a146=(a146+a022);
-  if (res[3]!=0) res[3][0]=a146;
+  if (hg_res3) hg_res3[0]=a146;
   a022=(a062*a001);
   a121=(a022*a005);
   a029=(a074*a004);
@@ -2092,7 +2103,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=(a086+a016);
   a016=(a083*a086);
   a036=(a036-a016);
-  if (res[3]!=0) res[3][1]=a036;
+  if (hg_res3) hg_res3[1]=a036;
   a016=(a001*a007);
   a005=(a002*a005);
   a053=(a005*a008);
@@ -2119,39 +2130,39 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a072+a012);
   a012=(a083*a072);
   a076=(a076-a012);
-  if (res[3]!=0) res[3][2]=a076;
+  if (hg_res3) hg_res3[2]=a076;
   a012=0.;
-  if (res[3]!=0) res[3][3]=a012;
+  if (hg_res3) hg_res3[3]=a012;
   a160=7.0710678118654757e-01;
   a051=(a160*a051);
   a123=(a040*a123);
   a051=(a051+a123);
-  if (res[3]!=0) res[3][4]=a051;
+  if (hg_res3) hg_res3[4]=a051;
   a021=(a160*a021);
   a086=(a040*a086);
   a021=(a021-a086);
-  if (res[3]!=0) res[3][5]=a021;
+  if (hg_res3) hg_res3[5]=a021;
   a105=(a160*a105);
   a072=(a040*a072);
   a105=(a105-a072);
-  if (res[3]!=0) res[3][6]=a105;
-  if (res[3]!=0) res[3][7]=a012;
+  if (hg_res3) hg_res3[6]=a105;
+  if (hg_res3) hg_res3[7]=a012;
   a072=(a102*a014);
   a023=(a023*a013);
   a072=(a072-a023);
   a023=(-a072);
-  if (res[3]!=0) res[3][8]=a023;
+  if (hg_res3) hg_res3[8]=a023;
   a086=(a027*a014);
   a112=(a112*a013);
   a086=(a086-a112);
   a112=(-a086);
-  if (res[3]!=0) res[3][9]=a112;
+  if (hg_res3) hg_res3[9]=a112;
   a123=(a042*a014);
   a053=(a053*a013);
   a123=(a123-a053);
   a053=(-a123);
-  if (res[3]!=0) res[3][10]=a053;
-  if (res[3]!=0) res[3][11]=a012;
+  if (hg_res3) hg_res3[10]=a053;
+  if (hg_res3) hg_res3[11]=a012;
   a087=(a081*a087);
   a058=(a101*a113);
   a087=(a087-a058);
@@ -2164,7 +2175,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=2.1040000000000000e-01;
   a171=(a063*a072);
   a171=(a165-a171);
-  if (res[3]!=0) res[3][12]=a171;
+  if (hg_res3) hg_res3[12]=a171;
   a121=(a081*a121);
   a142=(a101*a131);
   a121=(a121-a142);
@@ -2176,7 +2187,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a029+a022);
   a118=(a063*a086);
   a118=(a022-a118);
-  if (res[3]!=0) res[3][13]=a118;
+  if (hg_res3) hg_res3[13]=a118;
   a116=3.3300000000000002e-01;
   a101=(a101*a001);
   a101=(a116-a101);
@@ -2190,123 +2201,123 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a052+a045);
   a004=(a063*a123);
   a004=(a045-a004);
-  if (res[3]!=0) res[3][14]=a004;
+  if (hg_res3) hg_res3[14]=a004;
   a068=1.;
-  if (res[3]!=0) res[3][15]=a068;
+  if (hg_res3) hg_res3[15]=a068;
   a016=(-a118);
-  if (res[4]!=0) res[4][0]=a016;
-  if (res[4]!=0) res[4][1]=a171;
-  if (res[4]!=0) res[4][2]=a012;
-  if (res[4]!=0) res[4][3]=a012;
-  if (res[4]!=0) res[4][4]=a012;
-  if (res[4]!=0) res[4][5]=a068;
+  if (hg_res4) hg_res4[0]=a016;
+  if (hg_res4) hg_res4[1]=a171;
+  if (hg_res4) hg_res4[2]=a012;
+  if (hg_res4) hg_res4[3]=a012;
+  if (hg_res4) hg_res4[4]=a012;
+  if (hg_res4) hg_res4[5]=a068;
   a116=(a004-a116);
   a068=(a074*a116);
-  if (res[4]!=0) res[4][6]=a068;
+  if (hg_res4) hg_res4[6]=a068;
   a116=(a062*a116);
-  if (res[4]!=0) res[4][7]=a116;
+  if (hg_res4) hg_res4[7]=a116;
   a116=(a062*a118);
   a068=(a074*a171);
   a116=(a116+a068);
   a116=(-a116);
-  if (res[4]!=0) res[4][8]=a116;
+  if (hg_res4) hg_res4[8]=a116;
   a062=(-a062);
-  if (res[4]!=0) res[4][9]=a062;
-  if (res[4]!=0) res[4][10]=a074;
-  if (res[4]!=0) res[4][11]=a012;
+  if (hg_res4) hg_res4[9]=a062;
+  if (hg_res4) hg_res4[10]=a074;
+  if (hg_res4) hg_res4[11]=a012;
   a101=(a004-a101);
   a012=(a131*a101);
   a142=(a118+a142);
   a074=(a001*a142);
   a012=(a012-a074);
-  if (res[4]!=0) res[4][12]=a012;
+  if (hg_res4) hg_res4[12]=a012;
   a058=(a171+a058);
   a012=(a001*a058);
   a101=(a113*a101);
   a012=(a012-a101);
-  if (res[4]!=0) res[4][13]=a012;
+  if (hg_res4) hg_res4[13]=a012;
   a142=(a113*a142);
   a058=(a131*a058);
   a142=(a142-a058);
-  if (res[4]!=0) res[4][14]=a142;
-  if (res[4]!=0) res[4][15]=a113;
-  if (res[4]!=0) res[4][16]=a131;
-  if (res[4]!=0) res[4][17]=a001;
+  if (hg_res4) hg_res4[14]=a142;
+  if (hg_res4) hg_res4[15]=a113;
+  if (hg_res4) hg_res4[16]=a131;
+  if (hg_res4) hg_res4[17]=a001;
   a121=(a118-a121);
   a001=(a002*a121);
   a081=(a004-a081);
   a131=(a109*a081);
   a001=(a001-a131);
-  if (res[4]!=0) res[4][18]=a001;
+  if (hg_res4) hg_res4[18]=a001;
   a087=(a171-a087);
   a001=(a002*a087);
   a081=(a031*a081);
   a001=(a001+a081);
   a001=(-a001);
-  if (res[4]!=0) res[4][19]=a001;
+  if (hg_res4) hg_res4[19]=a001;
   a121=(a031*a121);
   a087=(a109*a087);
   a121=(a121+a087);
-  if (res[4]!=0) res[4][20]=a121;
-  if (res[4]!=0) res[4][21]=a031;
+  if (hg_res4) hg_res4[20]=a121;
+  if (hg_res4) hg_res4[21]=a031;
   a109=(-a109);
-  if (res[4]!=0) res[4][22]=a109;
+  if (hg_res4) hg_res4[22]=a109;
   a002=(-a002);
-  if (res[4]!=0) res[4][23]=a002;
+  if (hg_res4) hg_res4[23]=a002;
   a052=(a004-a052);
   a002=(a027*a052);
   a029=(a118-a029);
   a109=(a042*a029);
   a002=(a002-a109);
-  if (res[4]!=0) res[4][24]=a002;
+  if (hg_res4) hg_res4[24]=a002;
   a055=(a171-a055);
   a002=(a042*a055);
   a109=(a102*a052);
   a002=(a002-a109);
-  if (res[4]!=0) res[4][25]=a002;
+  if (hg_res4) hg_res4[25]=a002;
   a002=(a102*a029);
   a109=(a027*a055);
   a002=(a002-a109);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a102;
-  if (res[4]!=0) res[4][28]=a027;
-  if (res[4]!=0) res[4][29]=a042;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a102;
+  if (hg_res4) hg_res4[28]=a027;
+  if (hg_res4) hg_res4[29]=a042;
   a042=(a077*a029);
   a027=(a183*a052);
   a042=(a042-a027);
-  if (res[4]!=0) res[4][30]=a042;
+  if (hg_res4) hg_res4[30]=a042;
   a042=(a077*a055);
   a052=(a034*a052);
   a042=(a042+a052);
   a042=(-a042);
-  if (res[4]!=0) res[4][31]=a042;
+  if (hg_res4) hg_res4[31]=a042;
   a029=(a034*a029);
   a055=(a183*a055);
   a029=(a029+a055);
-  if (res[4]!=0) res[4][32]=a029;
-  if (res[4]!=0) res[4][33]=a034;
+  if (hg_res4) hg_res4[32]=a029;
+  if (hg_res4) hg_res4[33]=a034;
   a183=(-a183);
-  if (res[4]!=0) res[4][34]=a183;
+  if (hg_res4) hg_res4[34]=a183;
   a077=(-a077);
-  if (res[4]!=0) res[4][35]=a077;
+  if (hg_res4) hg_res4[35]=a077;
   a118=(a118-a022);
   a022=(a123*a118);
   a004=(a004-a045);
   a045=(a086*a004);
   a022=(a022-a045);
-  if (res[4]!=0) res[4][36]=a022;
+  if (hg_res4) hg_res4[36]=a022;
   a004=(a072*a004);
   a171=(a171-a165);
   a165=(a123*a171);
   a004=(a004-a165);
-  if (res[4]!=0) res[4][37]=a004;
+  if (hg_res4) hg_res4[37]=a004;
   a171=(a086*a171);
   a118=(a072*a118);
   a171=(a171-a118);
-  if (res[4]!=0) res[4][38]=a171;
-  if (res[4]!=0) res[4][39]=a023;
-  if (res[4]!=0) res[4][40]=a112;
-  if (res[4]!=0) res[4][41]=a053;
+  if (hg_res4) hg_res4[38]=a171;
+  if (hg_res4) hg_res4[39]=a023;
+  if (hg_res4) hg_res4[40]=a112;
+  if (hg_res4) hg_res4[41]=a053;
   a025=(a025-a094);
   a094=(a008*a025);
   a053=(a007*a082);
@@ -2390,19 +2401,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a167=(a167-a014);
   a014=(a072*a167);
   a017=(a017-a014);
-  if (res[5]!=0) res[5][0]=a017;
+  if (hg_res5) hg_res5[0]=a017;
   a017=(a036*a164);
   a014=(a021*a149);
   a017=(a017+a014);
   a014=(a086*a167);
   a017=(a017-a014);
-  if (res[5]!=0) res[5][1]=a017;
+  if (hg_res5) hg_res5[1]=a017;
   a164=(a076*a164);
   a149=(a105*a149);
   a164=(a164+a149);
   a167=(a123*a167);
   a164=(a164-a167);
-  if (res[5]!=0) res[5][2]=a164;
+  if (hg_res5) hg_res5[2]=a164;
   a164=(a040*a157);
   a083=(a083*a166);
   a164=(a164-a083);
@@ -2414,19 +2425,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a146+a051);
   a072=(a072*a154);
   a146=(a146-a072);
-  if (res[5]!=0) res[5][3]=a146;
+  if (hg_res5) hg_res5[3]=a146;
   a036=(a036*a164);
   a021=(a021*a160);
   a036=(a036+a021);
   a086=(a086*a154);
   a036=(a036-a086);
-  if (res[5]!=0) res[5][4]=a036;
+  if (hg_res5) hg_res5[4]=a036;
   a076=(a076*a164);
   a105=(a105*a160);
   a076=(a076+a105);
   a123=(a123*a154);
   a076=(a076-a123);
-  if (res[5]!=0) res[5][5]=a076;
+  if (hg_res5) hg_res5[5]=a076;
   return 0;
 }
 
@@ -2516,64 +2527,70 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_dynamics_work_bytes(casadi_int *sz_ar
 
 /* panda_rigid_plane_environment:(s[3],s_dot[3])->(p[6],T[6x3],T_dot_s_dot[6],Y[6x3],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1;
-  a0=arg[0]? arg[0][0] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  a0=arg[0]? arg[0][1] : 0;
-  if (res[0]!=0) res[0][1]=a0;
+  a0=hg_arg0[0];
+  if (hg_res0) hg_res0[0]=a0;
+  a0=hg_arg0[1];
+  if (hg_res0) hg_res0[1]=a0;
   a0=4.0000000000000002e-01;
-  if (res[0]!=0) res[0][2]=a0;
+  if (hg_res0) hg_res0[2]=a0;
   a0=3.1415926535897900e+00;
-  if (res[0]!=0) res[0][3]=a0;
+  if (hg_res0) hg_res0[3]=a0;
   a0=0.;
-  if (res[0]!=0) res[0][4]=a0;
-  a1=arg[0]? arg[0][2] : 0;
-  if (res[0]!=0) res[0][5]=a1;
+  if (hg_res0) hg_res0[4]=a0;
+  a1=hg_arg0[2];
+  if (hg_res0) hg_res0[5]=a1;
   a1=1.;
-  if (res[1]!=0) res[1][0]=a1;
-  if (res[1]!=0) res[1][1]=a0;
-  if (res[1]!=0) res[1][2]=a0;
-  if (res[1]!=0) res[1][3]=a0;
-  if (res[1]!=0) res[1][4]=a0;
-  if (res[1]!=0) res[1][5]=a0;
-  if (res[1]!=0) res[1][6]=a0;
-  if (res[1]!=0) res[1][7]=a1;
-  if (res[1]!=0) res[1][8]=a0;
-  if (res[1]!=0) res[1][9]=a0;
-  if (res[1]!=0) res[1][10]=a0;
-  if (res[1]!=0) res[1][11]=a0;
-  if (res[1]!=0) res[1][12]=a0;
-  if (res[1]!=0) res[1][13]=a0;
-  if (res[1]!=0) res[1][14]=a0;
-  if (res[1]!=0) res[1][15]=a0;
-  if (res[1]!=0) res[1][16]=a0;
-  if (res[1]!=0) res[1][17]=a1;
-  if (res[2]!=0) res[2][0]=a0;
-  if (res[2]!=0) res[2][1]=a0;
-  if (res[2]!=0) res[2][2]=a0;
-  if (res[2]!=0) res[2][3]=a0;
-  if (res[2]!=0) res[2][4]=a0;
-  if (res[2]!=0) res[2][5]=a0;
-  if (res[3]!=0) res[3][0]=a0;
-  if (res[3]!=0) res[3][1]=a0;
-  if (res[3]!=0) res[3][2]=a1;
-  if (res[3]!=0) res[3][3]=a0;
-  if (res[3]!=0) res[3][4]=a0;
-  if (res[3]!=0) res[3][5]=a0;
-  if (res[3]!=0) res[3][6]=a0;
-  if (res[3]!=0) res[3][7]=a0;
-  if (res[3]!=0) res[3][8]=a0;
-  if (res[3]!=0) res[3][9]=a1;
-  if (res[3]!=0) res[3][10]=a0;
-  if (res[3]!=0) res[3][11]=a0;
-  if (res[3]!=0) res[3][12]=a0;
-  if (res[3]!=0) res[3][13]=a0;
-  if (res[3]!=0) res[3][14]=a0;
-  if (res[3]!=0) res[3][15]=a0;
-  if (res[3]!=0) res[3][16]=a1;
-  if (res[3]!=0) res[3][17]=a0;
-  if (res[4]!=0) res[4][0]=a1;
+  if (hg_res1) hg_res1[0]=a1;
+  if (hg_res1) hg_res1[1]=a0;
+  if (hg_res1) hg_res1[2]=a0;
+  if (hg_res1) hg_res1[3]=a0;
+  if (hg_res1) hg_res1[4]=a0;
+  if (hg_res1) hg_res1[5]=a0;
+  if (hg_res1) hg_res1[6]=a0;
+  if (hg_res1) hg_res1[7]=a1;
+  if (hg_res1) hg_res1[8]=a0;
+  if (hg_res1) hg_res1[9]=a0;
+  if (hg_res1) hg_res1[10]=a0;
+  if (hg_res1) hg_res1[11]=a0;
+  if (hg_res1) hg_res1[12]=a0;
+  if (hg_res1) hg_res1[13]=a0;
+  if (hg_res1) hg_res1[14]=a0;
+  if (hg_res1) hg_res1[15]=a0;
+  if (hg_res1) hg_res1[16]=a0;
+  if (hg_res1) hg_res1[17]=a1;
+  if (hg_res2) hg_res2[0]=a0;
+  if (hg_res2) hg_res2[1]=a0;
+  if (hg_res2) hg_res2[2]=a0;
+  if (hg_res2) hg_res2[3]=a0;
+  if (hg_res2) hg_res2[4]=a0;
+  if (hg_res2) hg_res2[5]=a0;
+  if (hg_res3) hg_res3[0]=a0;
+  if (hg_res3) hg_res3[1]=a0;
+  if (hg_res3) hg_res3[2]=a1;
+  if (hg_res3) hg_res3[3]=a0;
+  if (hg_res3) hg_res3[4]=a0;
+  if (hg_res3) hg_res3[5]=a0;
+  if (hg_res3) hg_res3[6]=a0;
+  if (hg_res3) hg_res3[7]=a0;
+  if (hg_res3) hg_res3[8]=a0;
+  if (hg_res3) hg_res3[9]=a1;
+  if (hg_res3) hg_res3[10]=a0;
+  if (hg_res3) hg_res3[11]=a0;
+  if (hg_res3) hg_res3[12]=a0;
+  if (hg_res3) hg_res3[13]=a0;
+  if (hg_res3) hg_res3[14]=a0;
+  if (hg_res3) hg_res3[15]=a0;
+  if (hg_res3) hg_res3[16]=a1;
+  if (hg_res3) hg_res3[17]=a0;
+  if (hg_res4) hg_res4[0]=a1;
   return 0;
 }
 
@@ -2661,6 +2678,16 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_environment_work_bytes(casadi_int *sz
 
 /* panda_rigid_plane_coupled_dynamics:(q[7],q_dot[7],s[3],s_dot[3],u[7])->(Q[6x6],m[6],Q_hat[6x6],m_hat[6],lambda_R[3],s_ddot_K[3],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2687,9 +2714,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a264, a265, a266, a267, a268, a269, a270, a271, a272, a273, a274, a275;
   casadi_real a276, a277, a278, a279, a280, a281, a282, a283, a284, a285, a286, a287;
   casadi_real a288, a289, a290, a291;
-  a000=arg[0]? arg[0][0] : 0;
+  a000=hg_arg0[0];
   a001=sin(a000);
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=sin(a002);
   a004=(a001*a003);
   a005=3.3300000000000002e-01;
@@ -2698,13 +2725,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=(a006*a002);
   a007=(a005-a007);
   a008=8.2500000000000004e-02;
-  a009=arg[0]? arg[0][2] : 0;
+  a009=hg_arg0[2];
   a010=cos(a009);
   a011=(a003*a010);
   a012=(a008*a011);
   a012=(a007-a012);
   a013=-8.2500000000000004e-02;
-  a014=arg[0]? arg[0][3] : 0;
+  a014=hg_arg0[3];
   a015=sin(a014);
   a016=(a002*a015);
   a014=cos(a014);
@@ -2719,7 +2746,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a019);
   a017=(a012+a017);
   a019=8.7999999999999995e-02;
-  a020=arg[0]? arg[0][4] : 0;
+  a020=hg_arg0[4];
   a021=cos(a020);
   a022=(a016*a021);
   a009=sin(a009);
@@ -2727,7 +2754,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=sin(a020);
   a024=(a023*a020);
   a022=(a022+a024);
-  a024=arg[0]? arg[0][5] : 0;
+  a024=hg_arg0[5];
   a025=cos(a024);
   a026=(a022*a025);
   a024=sin(a024);
@@ -2785,7 +2812,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=3.9427570958035521e-02;
   a044=2.4804603581707906e-03;
   a045=3.1633343190949584e-02;
-  a046=arg[0]? arg[0][6] : 0;
+  a046=hg_arg0[6];
   a047=cos(a046);
   a048=(a045*a047);
   a049=3.9139128168424792e-04;
@@ -3724,7 +3751,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a068=(a068/a084);
   a032=(a039*a068);
   a145=(a145+a032);
-  if (res[0]!=0) res[0][0]=a145;
+  if (hg_res0) hg_res0[0]=a145;
   a080=(a002*a080);
   a007=(a125*a007);
   a080=(a080-a007);
@@ -3801,7 +3828,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022/a084);
   a142=(a022*a068);
   a007=(a007+a142);
-  if (res[0]!=0) res[0][1]=a007;
+  if (hg_res0) hg_res0[1]=a007;
   a142=casadi_sq(a144);
   a017=casadi_sq(a034);
   a142=(a142+a017);
@@ -3813,7 +3840,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a142=(a142+a017);
   a017=casadi_sq(a068);
   a142=(a142+a017);
-  if (res[0]!=0) res[0][2]=a142;
+  if (hg_res0) hg_res0[2]=a142;
   a001=(a001/a094);
   a017=(a001*a144);
   a032=(a117*a001);
@@ -3861,7 +3888,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027/a084);
   a072=(a027*a068);
   a017=(a017-a072);
-  if (res[0]!=0) res[0][3]=a017;
+  if (hg_res0) hg_res0[3]=a017;
   a000=(a000/a094);
   a072=(a117*a000);
   a004=(a004-a072);
@@ -3909,7 +3936,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a160/a084);
   a161=(a160*a068);
   a072=(a072-a161);
-  if (res[0]!=0) res[0][4]=a072;
+  if (hg_res0) hg_res0[4]=a072;
   a161=(a130/a107);
   a162=(a106/a107);
   a162=(a162/a094);
@@ -3968,7 +3995,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a165=(a165/a084);
   a166=(a165*a068);
   a163=(a163-a166);
-  if (res[0]!=0) res[0][5]=a163;
+  if (hg_res0) hg_res0[5]=a163;
   a166=(a030*a125);
   a167=(a123*a001);
   a166=(a166-a167);
@@ -3980,7 +4007,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a166+a167);
   a167=(a039*a027);
   a166=(a166-a167);
-  if (res[0]!=0) res[0][6]=a166;
+  if (hg_res0) hg_res0[6]=a166;
   a167=(a080*a125);
   a168=(a005*a001);
   a167=(a167-a168);
@@ -3992,7 +4019,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a167=(a167-a168);
   a168=(a022*a027);
   a167=(a167-a168);
-  if (res[0]!=0) res[0][7]=a167;
+  if (hg_res0) hg_res0[7]=a167;
   a168=(a144*a001);
   a169=(a034*a125);
   a168=(a168+a169);
@@ -4004,7 +4031,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a168=(a168+a169);
   a169=(a068*a027);
   a168=(a168-a169);
-  if (res[0]!=0) res[0][8]=a168;
+  if (hg_res0) hg_res0[8]=a168;
   a169=casadi_sq(a001);
   a170=casadi_sq(a125);
   a169=(a169+a170);
@@ -4016,7 +4043,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a169=(a169+a170);
   a170=casadi_sq(a027);
   a169=(a169+a170);
-  if (res[0]!=0) res[0][9]=a169;
+  if (hg_res0) hg_res0[9]=a169;
   a170=(a004*a125);
   a171=(a000*a001);
   a170=(a170-a171);
@@ -4028,7 +4055,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a170=(a170-a171);
   a171=(a160*a027);
   a170=(a170+a171);
-  if (res[0]!=0) res[0][10]=a170;
+  if (hg_res0) hg_res0[10]=a170;
   a171=(a161*a125);
   a172=(a162*a001);
   a171=(a171-a172);
@@ -4040,7 +4067,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a171=(a171-a172);
   a172=(a165*a027);
   a171=(a171+a172);
-  if (res[0]!=0) res[0][11]=a171;
+  if (hg_res0) hg_res0[11]=a171;
   a172=(a123*a000);
   a173=(a030*a004);
   a172=(a172+a173);
@@ -4052,7 +4079,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a172=(a172-a173);
   a173=(a039*a160);
   a172=(a172-a173);
-  if (res[0]!=0) res[0][12]=a172;
+  if (hg_res0) hg_res0[12]=a172;
   a173=(a005*a000);
   a174=(a080*a004);
   a173=(a173+a174);
@@ -4064,7 +4091,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=(a173+a174);
   a174=(a022*a160);
   a173=(a173-a174);
-  if (res[0]!=0) res[0][13]=a173;
+  if (hg_res0) hg_res0[13]=a173;
   a174=(a034*a004);
   a175=(a144*a000);
   a174=(a174-a175);
@@ -4076,7 +4103,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a174=(a174-a175);
   a175=(a068*a160);
   a174=(a174-a175);
-  if (res[0]!=0) res[0][14]=a174;
+  if (hg_res0) hg_res0[14]=a174;
   a175=(a125*a004);
   a176=(a001*a000);
   a175=(a175-a176);
@@ -4088,7 +4115,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a175-a176);
   a176=(a027*a160);
   a175=(a175+a176);
-  if (res[0]!=0) res[0][15]=a175;
+  if (hg_res0) hg_res0[15]=a175;
   a176=casadi_sq(a000);
   a177=casadi_sq(a004);
   a176=(a176+a177);
@@ -4100,7 +4127,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a176+a177);
   a177=casadi_sq(a160);
   a176=(a176+a177);
-  if (res[0]!=0) res[0][16]=a176;
+  if (hg_res0) hg_res0[16]=a176;
   a177=(a162*a000);
   a178=(a161*a004);
   a177=(a177+a178);
@@ -4112,32 +4139,32 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a177+a178);
   a178=(a165*a160);
   a177=(a177+a178);
-  if (res[0]!=0) res[0][17]=a177;
+  if (hg_res0) hg_res0[17]=a177;
   a178=1.;
-  if (res[0]!=0) res[0][18]=a178;
+  if (hg_res0) hg_res0[18]=a178;
   a179=0.;
-  if (res[0]!=0) res[0][19]=a179;
-  if (res[0]!=0) res[0][20]=a179;
-  if (res[0]!=0) res[0][21]=a179;
-  if (res[0]!=0) res[0][22]=a179;
-  if (res[0]!=0) res[0][23]=a179;
-  if (res[0]!=0) res[0][24]=a179;
-  if (res[0]!=0) res[0][25]=a178;
-  if (res[0]!=0) res[0][26]=a179;
-  if (res[0]!=0) res[0][27]=a179;
-  if (res[0]!=0) res[0][28]=a179;
-  if (res[0]!=0) res[0][29]=a179;
-  if (res[0]!=0) res[0][30]=a179;
-  if (res[0]!=0) res[0][31]=a179;
-  if (res[0]!=0) res[0][32]=a179;
-  if (res[0]!=0) res[0][33]=a179;
-  if (res[0]!=0) res[0][34]=a179;
-  if (res[0]!=0) res[0][35]=a178;
+  if (hg_res0) hg_res0[19]=a179;
+  if (hg_res0) hg_res0[20]=a179;
+  if (hg_res0) hg_res0[21]=a179;
+  if (hg_res0) hg_res0[22]=a179;
+  if (hg_res0) hg_res0[23]=a179;
+  if (hg_res0) hg_res0[24]=a179;
+  if (hg_res0) hg_res0[25]=a178;
+  if (hg_res0) hg_res0[26]=a179;
+  if (hg_res0) hg_res0[27]=a179;
+  if (hg_res0) hg_res0[28]=a179;
+  if (hg_res0) hg_res0[29]=a179;
+  if (hg_res0) hg_res0[30]=a179;
+  if (hg_res0) hg_res0[31]=a179;
+  if (hg_res0) hg_res0[32]=a179;
+  if (hg_res0) hg_res0[33]=a179;
+  if (hg_res0) hg_res0[34]=a179;
+  if (hg_res0) hg_res0[35]=a178;
   a180=2.2180472489699999e-02;
   a181=(a180*a002);
-  a182=arg[1]? arg[1][0] : 0;
+  a182=hg_arg1[0];
   a183=(a003*a182);
-  a184=arg[1]? arg[1][1] : 0;
+  a184=hg_arg1[1];
   a185=(a183*a184);
   a186=(a095*a185);
   a182=(a002*a182);
@@ -4172,7 +4199,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a196=(a006*a183);
   a197=(a009*a196);
   a195=(a195+a197);
-  a197=arg[1]? arg[1][2] : 0;
+  a197=hg_arg1[2];
   a198=(a195*a197);
   a191=(a191+a198);
   a199=(a129*a191);
@@ -4230,7 +4257,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a014*a204);
   a208=(a015*a203);
   a207=(a207-a208);
-  a208=arg[1]? arg[1][3] : 0;
+  a208=hg_arg1[3];
   a209=(a207*a208);
   a201=(a201+a209);
   a209=(a042*a201);
@@ -4338,7 +4365,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a236=(a217+a236);
   a237=(a021*a236);
   a235=(a235-a237);
-  a237=arg[1]? arg[1][4] : 0;
+  a237=hg_arg1[4];
   a238=(a235*a237);
   a231=(a231+a238);
   a239=(a050*a231);
@@ -4421,7 +4448,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a233=(a025*a235);
   a252=(a024*a241);
   a233=(a233+a252);
-  a252=arg[1]? arg[1][5] : 0;
+  a252=hg_arg1[5];
   a253=(a233*a252);
   a251=(a251-a253);
   a254=(a103*a251);
@@ -4495,7 +4522,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a265=(a047*a261);
   a267=(a046*a258);
   a265=(a265-a267);
-  a267=arg[1]? arg[1][6] : 0;
+  a267=hg_arg1[6];
   a268=(a265*a267);
   a260=(a260+a268);
   a268=(a045*a260);
@@ -5250,7 +5277,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a275=(a275-a025);
   a136=(a136-a275);
   a275=(-a136);
-  if (res[1]!=0) res[1][0]=a275;
+  if (hg_res1) hg_res1[0]=a275;
   a025=(a005*a209);
   a271=(a093*a181);
   a025=(a025-a271);
@@ -5283,7 +5310,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055-a031);
   a025=(a025-a055);
   a055=(-a025);
-  if (res[1]!=0) res[1][1]=a055;
+  if (hg_res1) hg_res1[1]=a055;
   a031=(a034*a126);
   a024=(a144*a209);
   a031=(a031-a024);
@@ -5314,7 +5341,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a267=(a267-a270);
   a031=(a031-a267);
   a267=(-a031);
-  if (res[1]!=0) res[1][2]=a267;
+  if (hg_res1) hg_res1[2]=a267;
   a270=(a125*a126);
   a252=(a001*a209);
   a270=(a270-a252);
@@ -5339,7 +5366,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010-a143);
   a270=(a270-a010);
   a010=(-a270);
-  if (res[1]!=0) res[1][3]=a010;
+  if (hg_res1) hg_res1[3]=a010;
   a143=(a000*a209);
   a006=(a004*a126);
   a143=(a143+a006);
@@ -5358,7 +5385,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a253=(a253-a040);
   a143=(a143-a253);
   a253=(-a143);
-  if (res[1]!=0) res[1][4]=a253;
+  if (hg_res1) hg_res1[4]=a253;
   a209=(a162*a209);
   a181=(a181/a107);
   a209=(a209-a181);
@@ -5379,54 +5406,54 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a189-a029);
   a209=(a209-a189);
   a189=(-a209);
-  if (res[1]!=0) res[1][5]=a189;
-  if (res[2]!=0) res[2][0]=a145;
-  if (res[2]!=0) res[2][1]=a007;
-  if (res[2]!=0) res[2][2]=a142;
-  if (res[2]!=0) res[2][3]=a017;
-  if (res[2]!=0) res[2][4]=a072;
-  if (res[2]!=0) res[2][5]=a163;
-  if (res[2]!=0) res[2][6]=a166;
-  if (res[2]!=0) res[2][7]=a167;
-  if (res[2]!=0) res[2][8]=a168;
-  if (res[2]!=0) res[2][9]=a169;
-  if (res[2]!=0) res[2][10]=a170;
-  if (res[2]!=0) res[2][11]=a171;
-  if (res[2]!=0) res[2][12]=a172;
-  if (res[2]!=0) res[2][13]=a173;
-  if (res[2]!=0) res[2][14]=a174;
-  if (res[2]!=0) res[2][15]=a175;
-  if (res[2]!=0) res[2][16]=a176;
-  if (res[2]!=0) res[2][17]=a177;
-  if (res[2]!=0) res[2][18]=a178;
-  if (res[2]!=0) res[2][19]=a179;
-  if (res[2]!=0) res[2][20]=a179;
-  if (res[2]!=0) res[2][21]=a179;
-  if (res[2]!=0) res[2][22]=a179;
-  if (res[2]!=0) res[2][23]=a179;
-  if (res[2]!=0) res[2][24]=a179;
-  if (res[2]!=0) res[2][25]=a178;
-  if (res[2]!=0) res[2][26]=a179;
-  if (res[2]!=0) res[2][27]=a179;
-  if (res[2]!=0) res[2][28]=a179;
-  if (res[2]!=0) res[2][29]=a179;
-  if (res[2]!=0) res[2][30]=a179;
-  if (res[2]!=0) res[2][31]=a179;
-  if (res[2]!=0) res[2][32]=a179;
-  if (res[2]!=0) res[2][33]=a179;
-  if (res[2]!=0) res[2][34]=a179;
-  if (res[2]!=0) res[2][35]=a178;
-  if (res[3]!=0) res[3][0]=a275;
-  if (res[3]!=0) res[3][1]=a055;
-  if (res[3]!=0) res[3][2]=a267;
-  if (res[3]!=0) res[3][3]=a010;
-  if (res[3]!=0) res[3][4]=a253;
-  if (res[3]!=0) res[3][5]=a189;
-  a189=arg[4]? arg[4][2] : 0;
-  a253=arg[4]? arg[4][0] : 0;
+  if (hg_res1) hg_res1[5]=a189;
+  if (hg_res2) hg_res2[0]=a145;
+  if (hg_res2) hg_res2[1]=a007;
+  if (hg_res2) hg_res2[2]=a142;
+  if (hg_res2) hg_res2[3]=a017;
+  if (hg_res2) hg_res2[4]=a072;
+  if (hg_res2) hg_res2[5]=a163;
+  if (hg_res2) hg_res2[6]=a166;
+  if (hg_res2) hg_res2[7]=a167;
+  if (hg_res2) hg_res2[8]=a168;
+  if (hg_res2) hg_res2[9]=a169;
+  if (hg_res2) hg_res2[10]=a170;
+  if (hg_res2) hg_res2[11]=a171;
+  if (hg_res2) hg_res2[12]=a172;
+  if (hg_res2) hg_res2[13]=a173;
+  if (hg_res2) hg_res2[14]=a174;
+  if (hg_res2) hg_res2[15]=a175;
+  if (hg_res2) hg_res2[16]=a176;
+  if (hg_res2) hg_res2[17]=a177;
+  if (hg_res2) hg_res2[18]=a178;
+  if (hg_res2) hg_res2[19]=a179;
+  if (hg_res2) hg_res2[20]=a179;
+  if (hg_res2) hg_res2[21]=a179;
+  if (hg_res2) hg_res2[22]=a179;
+  if (hg_res2) hg_res2[23]=a179;
+  if (hg_res2) hg_res2[24]=a179;
+  if (hg_res2) hg_res2[25]=a178;
+  if (hg_res2) hg_res2[26]=a179;
+  if (hg_res2) hg_res2[27]=a179;
+  if (hg_res2) hg_res2[28]=a179;
+  if (hg_res2) hg_res2[29]=a179;
+  if (hg_res2) hg_res2[30]=a179;
+  if (hg_res2) hg_res2[31]=a179;
+  if (hg_res2) hg_res2[32]=a179;
+  if (hg_res2) hg_res2[33]=a179;
+  if (hg_res2) hg_res2[34]=a179;
+  if (hg_res2) hg_res2[35]=a178;
+  if (hg_res3) hg_res3[0]=a275;
+  if (hg_res3) hg_res3[1]=a055;
+  if (hg_res3) hg_res3[2]=a267;
+  if (hg_res3) hg_res3[3]=a010;
+  if (hg_res3) hg_res3[4]=a253;
+  if (hg_res3) hg_res3[5]=a189;
+  a189=hg_arg4[2];
+  a253=hg_arg4[0];
   a253=(a253/a107);
   a130=(a130*a253);
-  a010=arg[4]? arg[4][1] : 0;
+  a010=hg_arg4[1];
   a106=(a106*a253);
   a010=(a010+a106);
   a010=(a010/a094);
@@ -5437,7 +5464,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a034*a189);
   a130=(a144*a010);
   a127=(a127-a130);
-  a130=arg[4]? arg[4][3] : 0;
+  a130=hg_arg4[3];
   a113=(a113*a253);
   a147=(a147*a010);
   a113=(a113+a147);
@@ -5447,7 +5474,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a130/a115);
   a115=(a033*a130);
   a127=(a127+a115);
-  a115=arg[4]? arg[4][4] : 0;
+  a115=hg_arg4[4];
   a148=(a148*a253);
   a149=(a149*a010);
   a148=(a148+a149);
@@ -5459,7 +5486,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=(a115/a085);
   a085=(a104*a115);
   a127=(a127+a085);
-  a085=arg[4]? arg[4][5] : 0;
+  a085=hg_arg4[5];
   a154=(a154*a253);
   a155=(a155*a010);
   a154=(a154+a155);
@@ -5473,7 +5500,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a085/a152);
   a152=(a036*a085);
   a127=(a127+a152);
-  a152=arg[4]? arg[4][6] : 0;
+  a152=hg_arg4[6];
   a091=(a091*a253);
   a158=(a158*a010);
   a091=(a091+a158);
@@ -5549,9 +5576,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084+a063);
   a127=(a127-a084);
   a127=(a127/a031);
-  if (res[4]!=0) res[4][0]=a127;
-  if (res[4]!=0) res[4][1]=a091;
-  if (res[4]!=0) res[4][2]=a070;
+  if (hg_res4) hg_res4[0]=a127;
+  if (hg_res4) hg_res4[1]=a091;
+  if (hg_res4) hg_res4[2]=a070;
   a031=(a123*a010);
   a084=(a111*a253);
   a031=(a031-a084);
@@ -5572,7 +5599,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a172=(a172*a070);
   a145=(a145+a172);
   a031=(a031-a145);
-  if (res[5]!=0) res[5][0]=a031;
+  if (hg_res5) hg_res5[0]=a031;
   a031=(a093*a253);
   a145=(a005*a010);
   a031=(a031+a145);
@@ -5593,7 +5620,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=(a173*a070);
   a007=(a007+a173);
   a031=(a031-a007);
-  if (res[5]!=0) res[5][1]=a031;
+  if (hg_res5) hg_res5[1]=a031;
   a253=(a253/a107);
   a010=(a162*a010);
   a253=(a253+a010);
@@ -5614,7 +5641,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a177*a070);
   a127=(a127+a070);
   a253=(a253-a127);
-  if (res[5]!=0) res[5][2]=a253;
+  if (hg_res5) hg_res5[2]=a253;
   a253=casadi_fabs(a124);
   a096=casadi_fabs(a096);
   a253=casadi_fmax(a253,a096);
@@ -5916,7 +5943,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a142=casadi_fmin(a142,a143);
   a124=casadi_fmin(a124,a142);
   a124=casadi_fmin(a124,a178);
-  if (res[6]!=0) res[6][0]=a124;
+  if (hg_res6) hg_res6[0]=a124;
   return 0;
 }
 
@@ -6014,6 +6041,14 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_coupled_dynamics_work_bytes(casadi_in
 
 /* panda_rigid_plane_filter_measures:(s[3],v_m[6],F_m[6],W[6x6])->(s_dot[3],lambda[3],residual_v,residual_F,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6023,27 +6058,27 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
-  a00=arg[3]? arg[3][0] : 0;
-  a01=arg[1]? arg[1][0] : 0;
+  a00=hg_arg3[0];
+  a01=hg_arg1[0];
   a02=(a00*a01);
-  a03=arg[3]? arg[3][1] : 0;
-  a04=arg[1]? arg[1][1] : 0;
+  a03=hg_arg3[1];
+  a04=hg_arg1[1];
   a05=(a03*a04);
   a05=(a02+a05);
-  a06=arg[3]? arg[3][2] : 0;
-  a07=arg[1]? arg[1][2] : 0;
+  a06=hg_arg3[2];
+  a07=hg_arg1[2];
   a08=(a06*a07);
   a05=(a05+a08);
-  a08=arg[3]? arg[3][3] : 0;
-  a09=arg[1]? arg[1][3] : 0;
+  a08=hg_arg3[3];
+  a09=hg_arg1[3];
   a10=(a08*a09);
   a05=(a05+a10);
-  a10=arg[3]? arg[3][4] : 0;
-  a11=arg[1]? arg[1][4] : 0;
+  a10=hg_arg3[4];
+  a11=hg_arg1[4];
   a12=(a10*a11);
   a05=(a05+a12);
-  a12=arg[3]? arg[3][5] : 0;
-  a13=arg[1]? arg[1][5] : 0;
+  a12=hg_arg3[5];
+  a13=hg_arg1[5];
   a14=(a12*a13);
   a05=(a05+a14);
   a14=HYBRIDGEN_FLOOR;
@@ -6051,21 +6086,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=sqrt(a15);
   a05=(a05/a15);
   a16=(a03/a15);
-  a17=arg[3]? arg[3][6] : 0;
+  a17=hg_arg3[6];
   a18=(a17*a01);
-  a19=arg[3]? arg[3][7] : 0;
+  a19=hg_arg3[7];
   a20=(a19*a04);
   a18=(a18+a20);
-  a21=arg[3]? arg[3][8] : 0;
+  a21=hg_arg3[8];
   a22=(a21*a07);
   a18=(a18+a22);
-  a22=arg[3]? arg[3][9] : 0;
+  a22=hg_arg3[9];
   a23=(a22*a09);
   a18=(a18+a23);
-  a23=arg[3]? arg[3][10] : 0;
+  a23=hg_arg3[10];
   a24=(a23*a11);
   a18=(a18+a24);
-  a24=arg[3]? arg[3][11] : 0;
+  a24=hg_arg3[11];
   a25=(a24*a13);
   a18=(a18+a25);
   a25=(a16*a05);
@@ -6079,21 +6114,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a27*a16);
   a28=(a24-a28);
   a28=(a28/a26);
-  a29=arg[3]? arg[3][30] : 0;
+  a29=hg_arg3[30];
   a30=(a29*a01);
-  a31=arg[3]? arg[3][31] : 0;
+  a31=hg_arg3[31];
   a32=(a31*a04);
   a30=(a30+a32);
-  a32=arg[3]? arg[3][32] : 0;
+  a32=hg_arg3[32];
   a33=(a32*a07);
   a30=(a30+a33);
-  a33=arg[3]? arg[3][33] : 0;
+  a33=hg_arg3[33];
   a34=(a33*a09);
   a30=(a30+a34);
-  a34=arg[3]? arg[3][34] : 0;
+  a34=hg_arg3[34];
   a35=(a34*a11);
   a30=(a30+a35);
-  a35=arg[3]? arg[3][35] : 0;
+  a35=hg_arg3[35];
   a36=(a35*a13);
   a30=(a30+a36);
   a37=(a27*a05);
@@ -6116,10 +6151,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a39=(a39+a40);
   a05=(a05-a39);
   a05=(a05/a15);
-  if (res[0]!=0) res[0][0]=a05;
-  if (res[0]!=0) res[0][1]=a18;
-  if (res[0]!=0) res[0][2]=a30;
-  a39=arg[3]? arg[3][14] : 0;
+  if (hg_res0) hg_res0[0]=a05;
+  if (hg_res0) hg_res0[1]=a18;
+  if (hg_res0) hg_res0[2]=a30;
+  a39=hg_arg3[14];
   a40=(a06/a15);
   a41=casadi_sq(a40);
   a42=(a40*a16);
@@ -6131,7 +6166,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a43=casadi_fmax(a41,a14);
   a43=sqrt(a43);
   a44=(1./a43);
-  a45=arg[3]? arg[3][16] : 0;
+  a45=hg_arg3[16];
   a46=(a10/a15);
   a47=(a46*a40);
   a48=(a46*a16);
@@ -6141,11 +6176,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a47=(a47+a49);
   a47=(a45-a47);
   a47=(a47/a43);
-  a49=arg[3]? arg[3][29] : 0;
+  a49=hg_arg3[29];
   a50=(a27*a46);
   a51=(a28*a48);
   a50=(a50+a51);
-  a51=arg[3]? arg[3][17] : 0;
+  a51=hg_arg3[17];
   a52=(a27*a40);
   a53=(a28*a42);
   a52=(a52+a53);
@@ -6153,7 +6188,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a52=(a52/a43);
   a53=(a52*a47);
   a50=(a50+a53);
-  a53=arg[3]? arg[3][23] : 0;
+  a53=hg_arg3[23];
   a54=(a08/a15);
   a55=(a27*a54);
   a56=(a54*a16);
@@ -6161,7 +6196,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a56=(a56/a26);
   a57=(a28*a56);
   a55=(a55+a57);
-  a57=arg[3]? arg[3][15] : 0;
+  a57=hg_arg3[15];
   a58=(a54*a40);
   a59=(a56*a42);
   a58=(a58+a59);
@@ -6170,7 +6205,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a59=(a52*a58);
   a55=(a55+a59);
   a55=(a53-a55);
-  a59=arg[3]? arg[3][21] : 0;
+  a59=hg_arg3[21];
   a60=casadi_sq(a54);
   a61=casadi_sq(a56);
   a60=(a60+a61);
@@ -6180,7 +6215,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a61=casadi_fmax(a60,a14);
   a61=sqrt(a61);
   a55=(a55/a61);
-  a62=arg[3]? arg[3][22] : 0;
+  a62=hg_arg3[22];
   a63=(a46*a54);
   a64=(a48*a56);
   a63=(a63+a64);
@@ -6191,7 +6226,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a64=(a55*a63);
   a50=(a50+a64);
   a50=(a49-a50);
-  a64=arg[3]? arg[3][28] : 0;
+  a64=hg_arg3[28];
   a65=casadi_sq(a46);
   a66=casadi_sq(a48);
   a65=(a65+a66);
@@ -6240,7 +6275,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a69=(a69-a72);
   a44=(a44-a69);
   a44=(a44/a43);
-  a69=arg[2]? arg[2][2] : 0;
+  a69=hg_arg2[2];
   a72=(a44*a69);
   a73=(a40*a44);
   a74=(a42*a44);
@@ -6260,19 +6295,19 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a75=(a27*a67);
   a73=(a73-a75);
   a73=(a73/a15);
-  a75=arg[2]? arg[2][0] : 0;
+  a75=hg_arg2[0];
   a73=(a73*a75);
-  a76=arg[2]? arg[2][1] : 0;
+  a76=hg_arg2[1];
   a74=(a74*a76);
   a73=(a73+a74);
   a72=(a72-a73);
-  a73=arg[2]? arg[2][3] : 0;
+  a73=hg_arg2[3];
   a74=(a68*a73);
   a72=(a72-a74);
-  a74=arg[2]? arg[2][4] : 0;
+  a74=hg_arg2[4];
   a77=(a71*a74);
   a72=(a72+a77);
-  a77=arg[2]? arg[2][5] : 0;
+  a77=hg_arg2[5];
   a67=(a67*a77);
   a72=(a72-a67);
   a67=casadi_fmax(a44,a14);
@@ -6407,21 +6442,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a71=(a71-a68);
   a72=(a72-a71);
   a72=(a72/a67);
-  if (res[1]!=0) res[1][0]=a72;
-  if (res[1]!=0) res[1][1]=a87;
-  if (res[1]!=0) res[1][2]=a80;
+  if (hg_res1) hg_res1[0]=a72;
+  if (hg_res1) hg_res1[1]=a87;
+  if (hg_res1) hg_res1[2]=a80;
   a05=(a01-a05);
   a67=(a00*a05);
   a18=(a04-a18);
   a71=(a17*a18);
   a67=(a67+a71);
-  a71=arg[3]? arg[3][12] : 0;
+  a71=hg_arg3[12];
   a71=(a71*a07);
   a67=(a67+a71);
-  a68=arg[3]? arg[3][18] : 0;
+  a68=hg_arg3[18];
   a68=(a68*a09);
   a67=(a67+a68);
-  a86=arg[3]? arg[3][24] : 0;
+  a86=hg_arg3[24];
   a86=(a86*a11);
   a67=(a67+a86);
   a30=(a13-a30);
@@ -6431,13 +6466,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a84=(a03*a05);
   a81=(a19*a18);
   a84=(a84+a81);
-  a81=arg[3]? arg[3][13] : 0;
+  a81=hg_arg3[13];
   a81=(a81*a07);
   a84=(a84+a81);
-  a83=arg[3]? arg[3][19] : 0;
+  a83=hg_arg3[19];
   a83=(a83*a09);
   a84=(a84+a83);
-  a88=arg[3]? arg[3][25] : 0;
+  a88=hg_arg3[25];
   a88=(a88*a11);
   a84=(a84+a88);
   a90=(a31*a30);
@@ -6449,10 +6484,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a84=(a84+a90);
   a90=(a39*a07);
   a84=(a84+a90);
-  a89=arg[3]? arg[3][20] : 0;
+  a89=hg_arg3[20];
   a89=(a89*a09);
   a84=(a84+a89);
-  a91=arg[3]? arg[3][26] : 0;
+  a91=hg_arg3[26];
   a91=(a91*a11);
   a84=(a84+a91);
   a92=(a32*a30);
@@ -6466,7 +6501,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a84=(a84+a57);
   a92=(a59*a09);
   a84=(a84+a92);
-  a93=arg[3]? arg[3][27] : 0;
+  a93=hg_arg3[27];
   a93=(a93*a11);
   a84=(a84+a93);
   a94=(a33*a30);
@@ -6559,7 +6594,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=sqrt(a02);
   a02=casadi_fmax(a02,a14);
   a67=(a67/a02);
-  if (res[2]!=0) res[2][0]=a67;
+  if (hg_res2) hg_res2[0]=a67;
   a67=(a75/a15);
   a02=(a16*a67);
   a02=(a76-a02);
@@ -6717,7 +6752,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a75=sqrt(a75);
   a75=casadi_fmax(a75,a14);
   a11=(a11/a75);
-  if (res[3]!=0) res[3][0]=a11;
+  if (hg_res3) hg_res3[0]=a11;
   a11=1.;
   a75=casadi_fabs(a00);
   a19=casadi_fabs(a19);
@@ -6763,7 +6798,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a79=(a79/a00);
   a44=casadi_fmin(a44,a79);
   a11=casadi_fmin(a11,a44);
-  if (res[4]!=0) res[4][0]=a11;
+  if (hg_res4) hg_res4[0]=a11;
   return 0;
 }
 
@@ -6855,6 +6890,17 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_filter_measures_work_bytes(casadi_int
 
 /* panda_rigid_plane_environment_coordinates:(q[7],q_dot[7],s_guess[3],A[6])->(s[3],p[6],v[6],residual,iterations,converged,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -6863,15 +6909,15 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[3]? arg[3][0] : 0;
+  a00=hg_arg2[0];
+  a01=hg_arg3[0];
   a02=8.2500000000000004e-02;
-  a03=arg[0]? arg[0][0] : 0;
+  a03=hg_arg0[0];
   a04=cos(a03);
-  a05=arg[0]? arg[0][1] : 0;
+  a05=hg_arg0[1];
   a06=cos(a05);
   a07=(a04*a06);
-  a08=arg[0]? arg[0][2] : 0;
+  a08=hg_arg0[2];
   a09=cos(a08);
   a10=(a07*a09);
   a03=sin(a03);
@@ -6885,7 +6931,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a12*a13);
   a11=(a11-a14);
   a15=-8.2500000000000004e-02;
-  a16=arg[0]? arg[0][3] : 0;
+  a16=hg_arg0[3];
   a17=cos(a16);
   a18=(a10*a17);
   a16=sin(a16);
@@ -6900,7 +6946,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a19+a10);
   a19=(a11+a19);
   a10=8.7999999999999995e-02;
-  a22=arg[0]? arg[0][4] : 0;
+  a22=hg_arg0[4];
   a23=cos(a22);
   a24=(a18*a23);
   a07=(a07*a08);
@@ -6909,7 +6955,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=sin(a22);
   a25=(a07*a22);
   a24=(a24-a25);
-  a25=arg[0]? arg[0][5] : 0;
+  a25=hg_arg0[5];
   a26=cos(a25);
   a27=(a24*a26);
   a25=sin(a25);
@@ -6976,9 +7022,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a42=(a42/a33);
   a42=(a42/a33);
   a00=(a00+a42);
-  if (res[0]!=0) res[0][0]=a00;
-  a33=arg[2]? arg[2][1] : 0;
-  a43=arg[3]? arg[3][1] : 0;
+  if (hg_res0) hg_res0[0]=a00;
+  a33=hg_arg2[1];
+  a43=hg_arg3[1];
   a44=(a03*a06);
   a45=(a44*a09);
   a46=(a04*a08);
@@ -7065,11 +7111,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=(a65/a56);
   a65=(a65/a56);
   a33=(a33+a65);
-  if (res[0]!=0) res[0][1]=a33;
-  a56=arg[2]? arg[2][2] : 0;
-  a66=arg[3]? arg[3][5] : 0;
+  if (hg_res0) hg_res0[1]=a33;
+  a56=hg_arg2[2];
+  a66=hg_arg3[5];
   a67=7.0710678118654746e-01;
-  a68=arg[0]? arg[0][6] : 0;
+  a68=hg_arg0[6];
   a69=cos(a68);
   a70=(a44*a69);
   a71=(a52*a23);
@@ -7180,9 +7226,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a81=(a81/a44);
   a81=(a81/a44);
   a56=(a56+a81);
-  if (res[0]!=0) res[0][2]=a56;
-  if (res[1]!=0) res[1][0]=a24;
-  if (res[1]!=0) res[1][1]=a45;
+  if (hg_res0) hg_res0[2]=a56;
+  if (hg_res1) hg_res1[0]=a24;
+  if (hg_res1) hg_res1[1]=a45;
   a44=3.3300000000000002e-01;
   a12=(a12*a06);
   a12=(a44-a12);
@@ -7213,7 +7259,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26-a20);
   a29=(a29*a26);
   a29=(a10-a29);
-  if (res[1]!=0) res[1][2]=a29;
+  if (hg_res1) hg_res1[2]=a29;
   a20=7.0710678118654757e-01;
   a25=(a08*a69);
   a23=(a05*a23);
@@ -7229,7 +7275,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20-a69);
   a69=(-a26);
   a69=atan2(a20,a69);
-  if (res[1]!=0) res[1][3]=a69;
+  if (hg_res1) hg_res1[3]=a69;
   a67=(a67*a25);
   a49=(a49*a08);
   a67=(a67-a49);
@@ -7239,13 +7285,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a20+a49);
   a20=sqrt(a20);
   a67=atan2(a67,a20);
-  if (res[1]!=0) res[1][4]=a67;
-  if (res[1]!=0) res[1][5]=a70;
+  if (hg_res1) hg_res1[4]=a67;
+  if (hg_res1) hg_res1[5]=a70;
   a44=(a29-a44);
   a20=(a04*a44);
-  a49=arg[1]? arg[1][1] : 0;
+  a49=hg_arg1[1];
   a20=(a20*a49);
-  a08=arg[1]? arg[1][0] : 0;
+  a08=hg_arg1[0];
   a25=(a45*a08);
   a20=(a20-a25);
   a12=(a29-a12);
@@ -7253,7 +7299,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a48=(a45+a48);
   a68=(a06*a48);
   a25=(a25-a68);
-  a68=arg[1]? arg[1][2] : 0;
+  a68=hg_arg1[2];
   a25=(a25*a68);
   a20=(a20+a25);
   a46=(a45-a46);
@@ -7261,7 +7307,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a29-a02);
   a27=(a52*a02);
   a25=(a25-a27);
-  a27=arg[1]? arg[1][3] : 0;
+  a27=hg_arg1[3];
   a25=(a25*a27);
   a20=(a20+a25);
   a15=(a29-a15);
@@ -7269,13 +7315,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a50=(a45-a50);
   a22=(a09*a50);
   a25=(a25-a22);
-  a22=arg[1]? arg[1][4] : 0;
+  a22=hg_arg1[4];
   a25=(a25*a22);
   a20=(a20+a25);
   a25=(a23*a50);
   a17=(a71*a15);
   a25=(a25-a17);
-  a17=arg[1]? arg[1][5] : 0;
+  a17=hg_arg1[5];
   a25=(a25*a17);
   a20=(a20+a25);
   a53=(a45-a53);
@@ -7283,10 +7329,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a29-a10);
   a16=(a54*a10);
   a25=(a25-a16);
-  a16=arg[1]? arg[1][6] : 0;
+  a16=hg_arg1[6];
   a25=(a25*a16);
   a20=(a20+a25);
-  if (res[2]!=0) res[2][0]=a20;
+  if (hg_res2) hg_res2[0]=a20;
   a20=(a24*a08);
   a44=(a03*a44);
   a44=(a44*a49);
@@ -7320,7 +7366,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a44);
   a10=(a10*a16);
   a20=(a20+a10);
-  if (res[2]!=0) res[2][1]=a20;
+  if (hg_res2) hg_res2[1]=a20;
   a48=(a13*a48);
   a14=(a47*a14);
   a48=(a48-a14);
@@ -7350,7 +7396,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28-a53);
   a28=(a28*a16);
   a48=(a48+a28);
-  if (res[2]!=0) res[2][2]=a48;
+  if (hg_res2) hg_res2[2]=a48;
   a13=(a13*a68);
   a03=(a03*a49);
   a13=(a13-a03);
@@ -7362,7 +7408,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a13=(a13+a18);
   a30=(a30*a16);
   a13=(a13-a30);
-  if (res[2]!=0) res[2][3]=a13;
+  if (hg_res2) hg_res2[3]=a13;
   a04=(a04*a49);
   a47=(a47*a68);
   a04=(a04+a47);
@@ -7374,7 +7420,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04-a71);
   a54=(a54*a16);
   a04=(a04-a54);
-  if (res[2]!=0) res[2][4]=a04;
+  if (hg_res2) hg_res2[4]=a04;
   a06=(a06*a68);
   a08=(a08+a06);
   a05=(a05*a27);
@@ -7385,7 +7431,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08-a23);
   a26=(a26*a16);
   a08=(a08-a26);
-  if (res[2]!=0) res[2][5]=a08;
+  if (hg_res2) hg_res2[5]=a08;
   a24=(a24-a00);
   a00=(a01*a24);
   a24=(a24*a00);
@@ -7395,7 +7441,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a45);
   a45=4.0000000000000002e-01;
   a29=(a29-a45);
-  a45=arg[3]? arg[3][2] : 0;
+  a45=hg_arg3[2];
   a45=(a45*a29);
   a29=(a29*a45);
   a24=(a24+a29);
@@ -7404,14 +7450,14 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=sin(a69);
   a69=cos(a69);
   a29=atan2(a29,a69);
-  a69=arg[3]? arg[3][3] : 0;
+  a69=hg_arg3[3];
   a69=(a69*a29);
   a29=(a29*a69);
   a24=(a24+a29);
   a29=sin(a67);
   a67=cos(a67);
   a29=atan2(a29,a67);
-  a67=arg[3]? arg[3][4] : 0;
+  a67=hg_arg3[4];
   a67=(a67*a29);
   a29=(a29*a67);
   a24=(a24+a29);
@@ -7423,7 +7469,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a56=(a56*a70);
   a24=(a24+a56);
   a24=sqrt(a24);
-  if (res[3]!=0) res[3][0]=a24;
+  if (hg_res3) hg_res3[0]=a24;
   a24=1.0000000000000000e-10;
   a56=0.;
   a31=casadi_fabs(a31);
@@ -7516,10 +7562,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a81=(a24<a56);
   a81=(a81?a72:0);
   a31=(a31+a81);
-  if (res[4]!=0) res[4][0]=a31;
+  if (hg_res4) hg_res4[0]=a31;
   a56=(a56<=a24);
   a56=(a56?a72:0);
-  if (res[5]!=0) res[5][0]=a56;
+  if (hg_res5) hg_res5[0]=a56;
   a56=casadi_fabs(a01);
   a72=casadi_fabs(a43);
   a56=casadi_fmax(a56,a72);
@@ -7531,7 +7577,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=casadi_fmin(a01,a43);
   a66=(a66/a56);
   a01=casadi_fmin(a01,a66);
-  if (res[6]!=0) res[6][0]=a01;
+  if (hg_res6) hg_res6[0]=a01;
   return 0;
 }
 
@@ -7627,6 +7673,26 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_environment_coordinates_work_bytes(ca
 
 /* panda_rigid_plane_force_control:(q[7],q_dot[7],s[3],s_dot[3],lambda_m[3],s_K_des[3],s_dot_K_des[3],s_ddot_K_des[3],K_P[3x3],K_V[3x3],lambda_R_des[3],K_FR[3x3],tau_0[7])->(tau[7],tau_unsaturated[7],tau_safe[7],a_K_ref[3],lambda_R_ref[3],e_K[3],pivot_ratio) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -7656,12 +7722,12 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a300, a301, a302, a303, a304, a305, a306, a307, a308, a309, a310, a311;
   casadi_real a312, a313, a314;
   a000=8.2500000000000004e-02;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
-  a003=arg[0]? arg[0][1] : 0;
+  a003=hg_arg0[1];
   a004=cos(a003);
   a005=(a002*a004);
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=(a005*a007);
   a001=sin(a001);
@@ -7675,7 +7741,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a010*a011);
   a009=(a009-a012);
   a013=-8.2500000000000004e-02;
-  a014=arg[0]? arg[0][3] : 0;
+  a014=hg_arg0[3];
   a015=cos(a014);
   a016=(a008*a015);
   a014=sin(a014);
@@ -7690,7 +7756,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a008);
   a017=(a009+a017);
   a008=8.7999999999999995e-02;
-  a020=arg[0]? arg[0][4] : 0;
+  a020=hg_arg0[4];
   a021=cos(a020);
   a022=(a016*a021);
   a005=(a005*a006);
@@ -7699,7 +7765,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=sin(a020);
   a023=(a005*a020);
   a022=(a022-a023);
-  a023=arg[0]? arg[0][5] : 0;
+  a023=hg_arg0[5];
   a024=cos(a023);
   a025=(a022*a024);
   a023=sin(a023);
@@ -7753,7 +7819,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=3.9427570958035521e-02;
   a044=2.4804603581707906e-03;
   a045=3.1633343190949584e-02;
-  a046=arg[0]? arg[0][6] : 0;
+  a046=hg_arg0[6];
   a047=cos(a046);
   a048=(a045*a047);
   a049=3.9139128168424792e-04;
@@ -8692,20 +8758,20 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a141=(a141/a168);
   a166=(a068*a141);
   a150=(a150+a166);
-  a166=arg[10]? arg[10][0] : 0;
-  a167=arg[11]? arg[11][0] : 0;
-  a172=arg[4]? arg[4][0] : 0;
+  a166=hg_arg10[0];
+  a167=hg_arg11[0];
+  a172=hg_arg4[0];
   a172=(a166-a172);
   a167=(a167*a172);
-  a173=arg[11]? arg[11][3] : 0;
-  a174=arg[10]? arg[10][1] : 0;
-  a175=arg[4]? arg[4][1] : 0;
+  a173=hg_arg11[3];
+  a174=hg_arg10[1];
+  a175=hg_arg4[1];
   a175=(a174-a175);
   a173=(a173*a175);
   a167=(a167+a173);
-  a173=arg[11]? arg[11][6] : 0;
-  a176=arg[10]? arg[10][2] : 0;
-  a177=arg[4]? arg[4][2] : 0;
+  a173=hg_arg11[6];
+  a176=hg_arg10[2];
+  a177=hg_arg4[2];
   a177=(a176-a177);
   a173=(a173*a177);
   a167=(a167+a173);
@@ -8758,12 +8824,12 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a182=(a182/a168);
   a183=(a068*a182);
   a178=(a178-a183);
-  a183=arg[11]? arg[11][1] : 0;
+  a183=hg_arg11[1];
   a183=(a183*a172);
-  a184=arg[11]? arg[11][4] : 0;
+  a184=hg_arg11[4];
   a184=(a184*a175);
   a183=(a183+a184);
-  a184=arg[11]? arg[11][7] : 0;
+  a184=hg_arg11[7];
   a184=(a184*a177);
   a183=(a183+a184);
   a174=(a174+a183);
@@ -8816,50 +8882,50 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=(a188/a168);
   a189=(a068*a188);
   a183=(a183-a189);
-  a189=arg[11]? arg[11][2] : 0;
+  a189=hg_arg11[2];
   a189=(a189*a172);
-  a172=arg[11]? arg[11][5] : 0;
+  a172=hg_arg11[5];
   a172=(a172*a175);
   a189=(a189+a172);
-  a172=arg[11]? arg[11][8] : 0;
+  a172=hg_arg11[8];
   a172=(a172*a177);
   a189=(a189+a172);
   a176=(a176+a189);
   a183=(a183*a176);
   a150=(a150+a183);
-  a183=arg[7]? arg[7][1] : 0;
-  a189=arg[8]? arg[8][1] : 0;
-  a172=arg[5]? arg[5][0] : 0;
-  a177=arg[2]? arg[2][0] : 0;
+  a183=hg_arg7[1];
+  a189=hg_arg8[1];
+  a172=hg_arg5[0];
+  a177=hg_arg2[0];
   a172=(a172-a177);
   a189=(a189*a172);
-  a177=arg[8]? arg[8][4] : 0;
-  a175=arg[5]? arg[5][1] : 0;
-  a190=arg[2]? arg[2][1] : 0;
+  a177=hg_arg8[4];
+  a175=hg_arg5[1];
+  a190=hg_arg2[1];
   a175=(a175-a190);
   a177=(a177*a175);
   a189=(a189+a177);
-  a177=arg[8]? arg[8][7] : 0;
-  a190=arg[5]? arg[5][2] : 0;
-  a191=arg[2]? arg[2][2] : 0;
+  a177=hg_arg8[7];
+  a190=hg_arg5[2];
+  a191=hg_arg2[2];
   a190=(a190-a191);
   a177=(a177*a190);
   a189=(a189+a177);
   a183=(a183+a189);
-  a189=arg[9]? arg[9][1] : 0;
-  a177=arg[6]? arg[6][0] : 0;
-  a191=arg[3]? arg[3][0] : 0;
+  a189=hg_arg9[1];
+  a177=hg_arg6[0];
+  a191=hg_arg3[0];
   a177=(a177-a191);
   a189=(a189*a177);
-  a191=arg[9]? arg[9][4] : 0;
-  a192=arg[6]? arg[6][1] : 0;
-  a193=arg[3]? arg[3][1] : 0;
+  a191=hg_arg9[4];
+  a192=hg_arg6[1];
+  a193=hg_arg3[1];
   a192=(a192-a193);
   a191=(a191*a192);
   a189=(a189+a191);
-  a191=arg[9]? arg[9][7] : 0;
-  a193=arg[6]? arg[6][2] : 0;
-  a194=arg[3]? arg[3][2] : 0;
+  a191=hg_arg9[7];
+  a193=hg_arg6[2];
+  a194=hg_arg3[2];
   a193=(a193-a194);
   a191=(a191*a193);
   a189=(a189+a191);
@@ -8870,9 +8936,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a191=-1.9933866692460001e-02;
   a191=(a191*a004);
   a189=(a189-a191);
-  a191=arg[1]? arg[1][0] : 0;
+  a191=hg_arg1[0];
   a194=(a003*a191);
-  a195=arg[1]? arg[1][1] : 0;
+  a195=hg_arg1[1];
   a196=(a194*a195);
   a197=(a058*a196);
   a198=(a004*a191);
@@ -8907,7 +8973,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a211=(a010*a194);
   a212=(a006*a211);
   a210=(a210+a212);
-  a212=arg[1]? arg[1][2] : 0;
+  a212=hg_arg1[2];
   a213=(a210*a212);
   a208=(a208+a213);
   a214=(a118*a208);
@@ -8965,7 +9031,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a223=(a015*a220);
   a224=(a014*a219);
   a223=(a223-a224);
-  a224=arg[1]? arg[1][3] : 0;
+  a224=hg_arg1[3];
   a225=(a223*a224);
   a217=(a217+a225);
   a225=(a042*a217);
@@ -9073,7 +9139,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a256=(a236+a256);
   a257=(a021*a256);
   a255=(a255-a257);
-  a257=arg[1]? arg[1][4] : 0;
+  a257=hg_arg1[4];
   a258=(a255*a257);
   a251=(a251+a258);
   a259=(a050*a251);
@@ -9156,7 +9222,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a272=(a024*a255);
   a273=(a023*a261);
   a272=(a272+a273);
-  a273=arg[1]? arg[1][5] : 0;
+  a273=hg_arg1[5];
   a274=(a272*a273);
   a271=(a271-a274);
   a275=(a104*a271);
@@ -9230,7 +9296,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a286=(a047*a282);
   a288=(a046*a279);
   a286=(a286-a288);
-  a288=arg[1]? arg[1][6] : 0;
+  a288=hg_arg1[6];
   a289=(a286*a288);
   a281=(a281+a289);
   a289=(a045*a281);
@@ -10114,22 +10180,22 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a258=(a258-a304);
   a258=(a258*a176);
   a301=(a301+a258);
-  a258=arg[7]? arg[7][0] : 0;
-  a304=arg[8]? arg[8][0] : 0;
+  a258=hg_arg7[0];
+  a304=hg_arg8[0];
   a304=(a304*a172);
-  a307=arg[8]? arg[8][3] : 0;
+  a307=hg_arg8[3];
   a307=(a307*a175);
   a304=(a304+a307);
-  a307=arg[8]? arg[8][6] : 0;
+  a307=hg_arg8[6];
   a307=(a307*a190);
   a304=(a304+a307);
   a258=(a258+a304);
-  a304=arg[9]? arg[9][0] : 0;
+  a304=hg_arg9[0];
   a304=(a304*a177);
-  a307=arg[9]? arg[9][3] : 0;
+  a307=hg_arg9[3];
   a307=(a307*a192);
   a304=(a304+a307);
-  a307=arg[9]? arg[9][6] : 0;
+  a307=hg_arg9[6];
   a307=(a307*a193);
   a304=(a304+a307);
   a258=(a258+a304);
@@ -10649,22 +10715,22 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a200=(a200+a097);
   a133=(a133*a176);
   a200=(a200+a133);
-  a133=arg[7]? arg[7][2] : 0;
-  a097=arg[8]? arg[8][2] : 0;
+  a133=hg_arg7[2];
+  a097=hg_arg8[2];
   a097=(a097*a172);
-  a199=arg[8]? arg[8][5] : 0;
+  a199=hg_arg8[5];
   a199=(a199*a175);
   a097=(a097+a199);
-  a199=arg[8]? arg[8][8] : 0;
+  a199=hg_arg8[8];
   a199=(a199*a190);
   a097=(a097+a199);
   a133=(a133+a097);
-  a097=arg[9]? arg[9][2] : 0;
+  a097=hg_arg9[2];
   a097=(a097*a177);
-  a177=arg[9]? arg[9][5] : 0;
+  a177=hg_arg9[5];
   a177=(a177*a192);
   a097=(a097+a177);
-  a177=arg[9]? arg[9][8] : 0;
+  a177=hg_arg9[8];
   a177=(a177*a193);
   a097=(a097+a177);
   a133=(a133+a097);
@@ -10751,16 +10817,16 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a234=(a234+a303);
   a150=(a150-a234);
   a150=(a150/a305);
-  a234=arg[12]? arg[12][0] : 0;
+  a234=hg_arg12[0];
   a303=(a234/a121);
   a111=(a111*a303);
-  a209=arg[12]? arg[12][1] : 0;
+  a209=hg_arg12[1];
   a080=(a080*a303);
   a080=(a209+a080);
   a080=(a080/a095);
   a116=(a116*a080);
   a111=(a111+a116);
-  a116=arg[12]? arg[12][2] : 0;
+  a116=hg_arg12[2];
   a119=(a119*a303);
   a074=(a074*a080);
   a119=(a119+a074);
@@ -10768,7 +10834,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a119=(a119/a114);
   a126=(a126*a119);
   a111=(a111+a126);
-  a126=arg[12]? arg[12][3] : 0;
+  a126=hg_arg12[3];
   a152=(a152*a303);
   a054=(a054*a080);
   a152=(a152+a054);
@@ -10778,7 +10844,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a152=(a152/a117);
   a153=(a153*a152);
   a111=(a111-a153);
-  a153=arg[12]? arg[12][4] : 0;
+  a153=hg_arg12[4];
   a156=(a156*a303);
   a065=(a065*a080);
   a156=(a156+a065);
@@ -10790,7 +10856,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=(a156/a085);
   a155=(a155*a156);
   a111=(a111+a155);
-  a155=arg[12]? arg[12][5] : 0;
+  a155=hg_arg12[5];
   a164=(a164*a303);
   a159=(a159*a080);
   a164=(a164+a159);
@@ -10804,7 +10870,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=(a164/a092);
   a163=(a163*a164);
   a111=(a111-a163);
-  a163=arg[12]? arg[12][6] : 0;
+  a163=hg_arg12[6];
   a170=(a170*a303);
   a070=(a070*a080);
   a170=(a170+a070);
@@ -10970,7 +11036,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a200=(a200-a303);
   a022=(a022+a200);
   a022=(a022+a234);
-  if (res[0]!=0) res[0][0]=a022;
+  if (hg_res0) hg_res0[0]=a022;
   a030=(a030*a301);
   a129=(a129*a305);
   a030=(a030+a129);
@@ -10984,7 +11050,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a240);
   a030=(a030+a002);
   a030=(a030+a209);
-  if (res[0]!=0) res[0][1]=a030;
+  if (hg_res0) hg_res0[1]=a030;
   a031=(a031*a301);
   a029=(a029*a305);
   a031=(a031+a029);
@@ -10997,7 +11063,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a004*a200);
   a031=(a031+a107);
   a031=(a031+a116);
-  if (res[0]!=0) res[0][2]=a031;
+  if (hg_res0) hg_res0[2]=a031;
   a112=(a112*a301);
   a151=(a151*a305);
   a112=(a112-a151);
@@ -11010,7 +11076,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037*a200);
   a112=(a112-a037);
   a112=(a112+a126);
-  if (res[0]!=0) res[0][3]=a112;
+  if (hg_res0) hg_res0[3]=a112;
   a292=(a292*a301);
   a154=(a154*a305);
   a292=(a292+a154);
@@ -11023,7 +11089,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032*a200);
   a292=(a292+a032);
   a292=(a292+a153);
-  if (res[0]!=0) res[0][4]=a292;
+  if (hg_res0) hg_res0[4]=a292;
   a142=(a142*a301);
   a034=(a034*a305);
   a142=(a142-a034);
@@ -11036,7 +11102,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a158=(a158*a200);
   a142=(a142-a158);
   a142=(a142+a155);
-  if (res[0]!=0) res[0][5]=a142;
+  if (hg_res0) hg_res0[5]=a142;
   a145=(a145*a301);
   a039=(a039*a305);
   a145=(a145+a039);
@@ -11049,14 +11115,14 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=(a040*a200);
   a145=(a145-a040);
   a145=(a145+a163);
-  if (res[0]!=0) res[0][6]=a145;
-  if (res[1]!=0) res[1][0]=a022;
-  if (res[1]!=0) res[1][1]=a030;
-  if (res[1]!=0) res[1][2]=a031;
-  if (res[1]!=0) res[1][3]=a112;
-  if (res[1]!=0) res[1][4]=a292;
-  if (res[1]!=0) res[1][5]=a142;
-  if (res[1]!=0) res[1][6]=a145;
+  if (hg_res0) hg_res0[6]=a145;
+  if (hg_res1) hg_res1[0]=a022;
+  if (hg_res1) hg_res1[1]=a030;
+  if (hg_res1) hg_res1[2]=a031;
+  if (hg_res1) hg_res1[3]=a112;
+  if (hg_res1) hg_res1[4]=a292;
+  if (hg_res1) hg_res1[5]=a142;
+  if (hg_res1) hg_res1[6]=a145;
   a052=(a052*a205);
   a127=(a127*a204);
   a052=(a052+a127);
@@ -11241,7 +11307,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=2.4217023019405910e+00;
   a003=(a003*a191);
   a004=(a004-a003);
-  if (res[2]!=0) res[2][0]=a004;
+  if (hg_res2) hg_res2[0]=a004;
   a201=(a006*a201);
   a118=(a007*a118);
   a201=(a201-a118);
@@ -11254,37 +11320,37 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=5.7140530426508462e+01;
   a201=(a201*a195);
   a189=(a189-a201);
-  if (res[2]!=0) res[2][1]=a189;
+  if (hg_res2) hg_res2[1]=a189;
   a189=1.6749533321524686e+00;
   a189=(a189*a212);
   a052=(a052-a189);
-  if (res[2]!=0) res[2][2]=a052;
+  if (hg_res2) hg_res2[2]=a052;
   a052=1.2661219294393382e+01;
   a052=(a052*a224);
   a113=(a113-a052);
-  if (res[2]!=0) res[2][3]=a113;
+  if (hg_res2) hg_res2[3]=a113;
   a113=8.0311411553303957e-01;
   a113=(a113*a257);
   a101=(a101-a113);
-  if (res[2]!=0) res[2][4]=a101;
+  if (hg_res2) hg_res2[4]=a101;
   a101=1.0608247311204566e+00;
   a101=(a101*a273);
   a090=(a090-a101);
-  if (res[2]!=0) res[2][5]=a090;
+  if (hg_res2) hg_res2[5]=a090;
   a090=1.3368303934721892e-01;
   a090=(a090*a288);
   a069=(a069+a090);
   a069=(-a069);
-  if (res[2]!=0) res[2][6]=a069;
-  if (res[3]!=0) res[3][0]=a258;
-  if (res[3]!=0) res[3][1]=a183;
-  if (res[3]!=0) res[3][2]=a133;
-  if (res[4]!=0) res[4][0]=a166;
-  if (res[4]!=0) res[4][1]=a174;
-  if (res[4]!=0) res[4][2]=a176;
-  if (res[5]!=0) res[5][0]=a172;
-  if (res[5]!=0) res[5][1]=a175;
-  if (res[5]!=0) res[5][2]=a190;
+  if (hg_res2) hg_res2[6]=a069;
+  if (hg_res3) hg_res3[0]=a258;
+  if (hg_res3) hg_res3[1]=a183;
+  if (hg_res3) hg_res3[2]=a133;
+  if (hg_res4) hg_res4[0]=a166;
+  if (hg_res4) hg_res4[1]=a174;
+  if (hg_res4) hg_res4[2]=a176;
+  if (hg_res5) hg_res5[0]=a172;
+  if (hg_res5) hg_res5[1]=a175;
+  if (hg_res5) hg_res5[2]=a190;
   a190=casadi_fabs(a131);
   a086=casadi_fabs(a086);
   a190=casadi_fmax(a190,a086);
@@ -11361,7 +11427,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a246=(a246/a304);
   a161=casadi_fmin(a161,a246);
   a131=casadi_fmin(a131,a161);
-  if (res[6]!=0) res[6][0]=a131;
+  if (hg_res6) hg_res6[0]=a131;
   return 0;
 }
 
@@ -11475,18 +11541,21 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_force_control_work_bytes(casadi_int *
 
 /* panda_rigid_plane_force_control_safe:(q[7],q_dot[7])->(tau_safe[7]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=2.2180472489699999e-02;
   a00=sin(a00);
   a03=(a02*a00);
   a04=8.8844724872000000e-02;
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=sin(a05);
   a07=9.8100000000000005e+00;
   a08=(a07*a00);
@@ -11497,9 +11566,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a05*a08);
   a10=(a10*a08);
   a04=(a04+a10);
-  a10=arg[0]? arg[0][3] : 0;
+  a10=hg_arg0[3];
   a11=sin(a10);
-  a12=arg[0]? arg[0][4] : 0;
+  a12=hg_arg0[4];
   a13=cos(a12);
   a14=5.0343472489999999e-02;
   a15=(a11*a08);
@@ -11518,9 +11587,9 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18-a19);
   a19=(a17*a18);
   a16=(a16-a19);
-  a19=arg[0]? arg[0][5] : 0;
+  a19=hg_arg0[5];
   a20=cos(a19);
-  a21=arg[0]? arg[0][6] : 0;
+  a21=hg_arg0[6];
   a22=cos(a21);
   a23=1.5027794863400001e-01;
   a21=sin(a21);
@@ -11718,10 +11787,10 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a02=(a00*a02);
   a03=(a03-a02);
   a02=2.4217023019405910e+00;
-  a34=arg[1]? arg[1][0] : 0;
+  a34=hg_arg1[0];
   a02=(a02*a34);
   a03=(a03-a02);
-  if (res[0]!=0) res[0][0]=a03;
+  if (hg_res0) hg_res0[0]=a03;
   a03=-1.8226700140319999e-01;
   a03=(a03*a00);
   a00=-1.9933866692460001e-02;
@@ -11737,36 +11806,36 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a39=(a39-a35);
   a03=(a03+a39);
   a39=5.7140530426508462e+01;
-  a35=arg[1]? arg[1][1] : 0;
+  a35=hg_arg1[1];
   a39=(a39*a35);
   a03=(a03-a39);
-  if (res[0]!=0) res[0][1]=a03;
+  if (hg_res0) hg_res0[1]=a03;
   a03=1.6749533321524686e+00;
-  a39=arg[1]? arg[1][2] : 0;
+  a39=hg_arg1[2];
   a03=(a03*a39);
   a04=(a04-a03);
-  if (res[0]!=0) res[0][2]=a04;
+  if (hg_res0) hg_res0[2]=a04;
   a04=1.2661219294393382e+01;
-  a03=arg[1]? arg[1][3] : 0;
+  a03=hg_arg1[3];
   a04=(a04*a03);
   a26=(a26-a04);
-  if (res[0]!=0) res[0][3]=a26;
+  if (hg_res0) hg_res0[3]=a26;
   a26=8.0311411553303957e-01;
-  a04=arg[1]? arg[1][4] : 0;
+  a04=hg_arg1[4];
   a26=(a26*a04);
   a28=(a28-a26);
-  if (res[0]!=0) res[0][4]=a28;
+  if (hg_res0) hg_res0[4]=a28;
   a28=1.0608247311204566e+00;
-  a26=arg[1]? arg[1][5] : 0;
+  a26=hg_arg1[5];
   a28=(a28*a26);
   a36=(a36-a28);
-  if (res[0]!=0) res[0][5]=a36;
+  if (hg_res0) hg_res0[5]=a36;
   a36=1.3368303934721892e-01;
-  a28=arg[1]? arg[1][6] : 0;
+  a28=hg_arg1[6];
   a36=(a36*a28);
   a32=(a32+a36);
   a32=(-a32);
-  if (res[0]!=0) res[0][6]=a32;
+  if (hg_res0) hg_res0[6]=a32;
   return 0;
 }
 
@@ -11851,6 +11920,9 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_force_control_safe_work_bytes(casadi_
 
 #include "panda_rigid_plane.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -11897,22 +11969,67 @@ CASADI_SYMBOL_EXPORT int panda_rigid_plane_force_control_safe_work_bytes(casadi_
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int panda_rigid_plane_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t panda_rigid_plane_bits;
+#else
+typedef uint64_t panda_rigid_plane_bits;
+#endif
+typedef char panda_rigid_plane_bits_match[sizeof(panda_rigid_plane_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int panda_rigid_plane_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below PANDA_RIGID_PLANE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int panda_rigid_plane_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < PANDA_RIGID_PLANE_TINY_INPUT;
-  return any;
+/* One entry of panda_rigid_plane_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void panda_rigid_plane_scan1(const unsigned char* b, panda_rigid_plane_bits* hi, panda_rigid_plane_bits* lo) {
+  panda_rigid_plane_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (panda_rigid_plane_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (panda_rigid_plane_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for panda_rigid_plane_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   PANDA_RIGID_PLANE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < PANDA_RIGID_PLANE_TINY_INPUT, on the bits (docs/performance.md). */
+static int panda_rigid_plane_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = PANDA_RIGID_PLANE_TINY_INPUT;
+  panda_rigid_plane_bits m_inf, m_tiny, hi = 0, lo = (panda_rigid_plane_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (panda_rigid_plane_bits)(m_inf << 1);
+  m_tiny = (panda_rigid_plane_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    panda_rigid_plane_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    panda_rigid_plane_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    panda_rigid_plane_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    panda_rigid_plane_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) panda_rigid_plane_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (panda_rigid_plane_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below PANDA_RIGID_PLANE_TINY_INPUT in magnitude set to 0. */
@@ -11929,32 +12046,43 @@ static int panda_rigid_plane_positive(const casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int panda_rigid_plane_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int panda_rigid_plane_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!panda_rigid_plane_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12028,11 +12156,17 @@ static void panda_rigid_plane_dynamics_zero(panda_rigid_plane_dynamics_out* out)
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_dynamics_in_dense[sizeof(panda_rigid_plane_dynamics_in) == 14 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_dynamics_out_dense[sizeof(panda_rigid_plane_dynamics_out) == 127 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, panda_rigid_plane_dynamics_out* out, panda_rigid_plane_dynamics_workspace* work) {
+  int scan;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 14);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12047,7 +12181,7 @@ int panda_rigid_plane_dynamics_eval(const panda_rigid_plane_dynamics_in* in, pan
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (panda_rigid_plane_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
-  if (!panda_rigid_plane_finite(out->M, 49) || !panda_rigid_plane_finite(out->h, 7) || !panda_rigid_plane_finite(out->g, 7) || !panda_rigid_plane_finite(out->oMf, 16) || !panda_rigid_plane_finite(out->J, 42) || !panda_rigid_plane_finite(out->J_dot_q_dot, 6)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 127)) { panda_rigid_plane_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return PANDA_RIGID_PLANE_STATUS_OK;
 }
 
@@ -12088,12 +12222,18 @@ static void panda_rigid_plane_environment_zero(panda_rigid_plane_environment_out
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_environment_in_dense[sizeof(panda_rigid_plane_environment_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_environment_out_dense[sizeof(panda_rigid_plane_environment_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* in, panda_rigid_plane_environment_out* out, panda_rigid_plane_environment_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.s, 3);
     panda_rigid_plane_flush(work->flushed.s_dot, 3);
@@ -12108,7 +12248,7 @@ int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* i
   work->res[4] = out->pivot_ratio;
   if (panda_rigid_plane_environment(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->p, 6) || !panda_rigid_plane_finite(out->T, 18) || !panda_rigid_plane_finite(out->T_dot_s_dot, 6) || !panda_rigid_plane_finite(out->Y, 18) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 49)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12153,12 +12293,18 @@ static void panda_rigid_plane_coupled_dynamics_zero(panda_rigid_plane_coupled_dy
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_coupled_dynamics_in_dense[sizeof(panda_rigid_plane_coupled_dynamics_in) == 27 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_coupled_dynamics_out_dense[sizeof(panda_rigid_plane_coupled_dynamics_out) == 91 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dynamics_in* in, panda_rigid_plane_coupled_dynamics_out* out, panda_rigid_plane_coupled_dynamics_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3) || !panda_rigid_plane_finite(in->u, 7)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3) || panda_rigid_plane_tiny(in->u, 7)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 27);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12181,7 +12327,7 @@ int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dyna
   work->res[6] = out->pivot_ratio;
   if (panda_rigid_plane_coupled_dynamics(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->Q, 36) || !panda_rigid_plane_finite(out->m, 6) || !panda_rigid_plane_finite(out->Q_hat, 36) || !panda_rigid_plane_finite(out->m_hat, 6) || !panda_rigid_plane_finite(out->lambda_R, 3) || !panda_rigid_plane_finite(out->s_ddot_K, 3) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 91)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12224,12 +12370,18 @@ static void panda_rigid_plane_filter_measures_zero(panda_rigid_plane_filter_meas
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_filter_measures_in_dense[sizeof(panda_rigid_plane_filter_measures_in) == 51 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_filter_measures_out_dense[sizeof(panda_rigid_plane_filter_measures_out) == 9 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measures_in* in, panda_rigid_plane_filter_measures_out* out, panda_rigid_plane_filter_measures_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->v_m, 6) || !panda_rigid_plane_finite(in->F_m, 6) || !panda_rigid_plane_finite(in->W, 36)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->v_m, 6) || panda_rigid_plane_tiny(in->F_m, 6) || panda_rigid_plane_tiny(in->W, 36)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 51);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.s, 3);
     panda_rigid_plane_flush(work->flushed.v_m, 6);
@@ -12249,7 +12401,7 @@ int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measur
   work->res[4] = out->pivot_ratio;
   if (panda_rigid_plane_filter_measures(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->s_dot, 3) || !panda_rigid_plane_finite(out->lambda, 3) || !panda_rigid_plane_finite(out->residual_v, 1) || !panda_rigid_plane_finite(out->residual_F, 1) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 9)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12294,12 +12446,18 @@ static void panda_rigid_plane_environment_coordinates_zero(panda_rigid_plane_env
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_environment_coordinates_in_dense[sizeof(panda_rigid_plane_environment_coordinates_in) == 23 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_environment_coordinates_out_dense[sizeof(panda_rigid_plane_environment_coordinates_out) == 19 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_environment_coordinates_in* in, panda_rigid_plane_environment_coordinates_out* out, panda_rigid_plane_environment_coordinates_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s_guess, 3) || !panda_rigid_plane_finite(in->A, 6)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s_guess, 3) || panda_rigid_plane_tiny(in->A, 6)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 23);  /* every input, one pass */
+  if (scan < 0) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12321,7 +12479,7 @@ int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_envir
   work->res[6] = out->pivot_ratio;
   if (panda_rigid_plane_environment_coordinates(work->arg, work->res, work->iw, work->w, 0)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->s, 3) || !panda_rigid_plane_finite(out->p, 6) || !panda_rigid_plane_finite(out->v, 6) || !panda_rigid_plane_finite(out->residual, 1) || !panda_rigid_plane_finite(out->iterations, 1) || !panda_rigid_plane_finite(out->converged, 1) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }
+  if (!panda_rigid_plane_finite(out, 19)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED) status = PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED;
@@ -12396,12 +12554,18 @@ static int panda_rigid_plane_force_control_refuse(const panda_rigid_plane_force_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char panda_rigid_plane_force_control_in_dense[sizeof(panda_rigid_plane_force_control_in) == 69 * sizeof(casadi_real) ? 1 : -1];
+typedef char panda_rigid_plane_force_control_out_dense[sizeof(panda_rigid_plane_force_control_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_in* in, panda_rigid_plane_force_control_out* out, panda_rigid_plane_force_control_workspace* work) {
+  int scan;
   int status = PANDA_RIGID_PLANE_STATUS_OK;
   if (!out) return PANDA_RIGID_PLANE_STATUS_NULL_POINTER;
   if (!in || !work) { panda_rigid_plane_force_control_zero(out); return PANDA_RIGID_PLANE_STATUS_NULL_POINTER; }
-  if (!panda_rigid_plane_finite(in->q, 7) || !panda_rigid_plane_finite(in->q_dot, 7) || !panda_rigid_plane_finite(in->s, 3) || !panda_rigid_plane_finite(in->s_dot, 3) || !panda_rigid_plane_finite(in->lambda_m, 3) || !panda_rigid_plane_finite(in->s_K_des, 3) || !panda_rigid_plane_finite(in->s_dot_K_des, 3) || !panda_rigid_plane_finite(in->s_ddot_K_des, 3) || !panda_rigid_plane_finite(in->K_P, 9) || !panda_rigid_plane_finite(in->K_V, 9) || !panda_rigid_plane_finite(in->lambda_R_des, 3) || !panda_rigid_plane_finite(in->K_FR, 9) || !panda_rigid_plane_finite(in->tau_0, 7)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT);
-  if (panda_rigid_plane_tiny(in->q, 7) || panda_rigid_plane_tiny(in->q_dot, 7) || panda_rigid_plane_tiny(in->s, 3) || panda_rigid_plane_tiny(in->s_dot, 3) || panda_rigid_plane_tiny(in->lambda_m, 3) || panda_rigid_plane_tiny(in->s_K_des, 3) || panda_rigid_plane_tiny(in->s_dot_K_des, 3) || panda_rigid_plane_tiny(in->s_ddot_K_des, 3) || panda_rigid_plane_tiny(in->K_P, 9) || panda_rigid_plane_tiny(in->K_V, 9) || panda_rigid_plane_tiny(in->lambda_R_des, 3) || panda_rigid_plane_tiny(in->K_FR, 9) || panda_rigid_plane_tiny(in->tau_0, 7)) {  /* read as 0 */
+  scan = panda_rigid_plane_scan(in, 69);  /* every input, one pass */
+  if (scan < 0) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     panda_rigid_plane_flush(work->flushed.q, 7);
     panda_rigid_plane_flush(work->flushed.q_dot, 7);
@@ -12443,7 +12607,7 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
   work->res[6] = out->pivot_ratio;
   if (panda_rigid_plane_force_control(work->arg, work->res, work->iw, work->w, 0)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!panda_rigid_plane_finite(out->tau, 7) || !panda_rigid_plane_finite(out->tau_unsaturated, 7) || !panda_rigid_plane_finite(out->tau_safe, 7) || !panda_rigid_plane_finite(out->a_K_ref, 3) || !panda_rigid_plane_finite(out->lambda_R_ref, 3) || !panda_rigid_plane_finite(out->e_K, 3) || !panda_rigid_plane_finite(out->pivot_ratio, 1)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);
+  if (!panda_rigid_plane_finite(out, 31)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

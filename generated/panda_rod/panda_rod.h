@@ -28,17 +28,17 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rod_dynamics_eval                  <= 1312 bytes
- *   panda_rod_contact_eval                   <= 784 bytes
- *   panda_rod_contact_dynamics_eval          <= 3104 bytes
- *   panda_rod_decoupled_control_eval         <= 2704 bytes
- *   panda_rod_force_loop_eval                <= 624 bytes
- *   panda_rod_projections_eval               <= 1504 bytes
- *   panda_rod_projections_general_eval       <= 832 bytes
- *   panda_rod_complement_eval                <= 272 bytes
- *   panda_rod_tick_000_eval                  <= 3168 bytes
- *   panda_rod_tick_000_special_eval          <= 2688 bytes
- *   panda_rod_tick_000_real_eval             <= 4160 bytes
+ *   panda_rod_dynamics_eval                  <= 1280 bytes
+ *   panda_rod_contact_eval                   <= 672 bytes
+ *   panda_rod_contact_dynamics_eval          <= 2800 bytes
+ *   panda_rod_decoupled_control_eval         <= 2544 bytes
+ *   panda_rod_force_loop_eval                <= 720 bytes
+ *   panda_rod_projections_eval               <= 1920 bytes
+ *   panda_rod_projections_general_eval       <= 816 bytes
+ *   panda_rod_complement_eval                <= 288 bytes
+ *   panda_rod_tick_000_eval                  <= 2992 bytes
+ *   panda_rod_tick_000_special_eval          <= 2704 bytes
+ *   panda_rod_tick_000_real_eval             <= 4112 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -176,7 +176,7 @@ int panda_rod_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rod_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rod_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1312 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -246,7 +246,7 @@ int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda
 size_t panda_rod_dynamics_sizeof(int which);
 
 /* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 784 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 672 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -315,7 +315,7 @@ int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_r
 size_t panda_rod_contact_sizeof(int which);
 
 /* ==== panda_rod_contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 3104 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2800 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -432,7 +432,7 @@ int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynami
 size_t panda_rod_contact_dynamics_sizeof(int which);
 
 /* ==== panda_rod_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2704 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2544 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -568,7 +568,7 @@ int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_con
 size_t panda_rod_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 624 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 720 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -656,7 +656,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[64];
+  casadi_real w[63];
 } panda_rod_force_loop_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -674,7 +674,7 @@ int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, p
 size_t panda_rod_force_loop_sizeof(int which);
 
 /* ==== panda_rod_projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1504 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1920 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -766,7 +766,7 @@ int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in,
 size_t panda_rod_projections_sizeof(int which);
 
 /* ==== panda_rod_projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 832 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 816 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -844,7 +844,7 @@ int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections
 size_t panda_rod_projections_general_sizeof(int which);
 
 /* ==== panda_rod_complement(N) -> (T, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 272 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 288 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -893,7 +893,7 @@ int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, p
 size_t panda_rod_complement_sizeof(int which);
 
 /* ==== panda_rod_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3168 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2992 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1076,7 +1076,7 @@ int panda_rod_tick_000_eval_batch(long n, const panda_rod_tick_000_in* in, panda
 size_t panda_rod_tick_000_sizeof(int which);
 
 /* ==== panda_rod_tick_000_special(q, q_dot, f_meas, alpha_d, z, k_p, k_i, dt, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2688 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2704 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1223,7 +1223,7 @@ int panda_rod_tick_000_special_eval_batch(long n, const panda_rod_tick_000_speci
 size_t panda_rod_tick_000_special_sizeof(int which);
 
 /* ==== panda_rod_tick_000_real(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0, e_x, d_f, k_f, z_max, k_t, held) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, f_t, f_c_ff, w, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4160 bytes.
+ * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4112 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -152,7 +152,23 @@ static const casadi_int casadi_s6[3] = {1, 1, 1};
 static const casadi_int casadi_s7[3] = {2, 1, 1};
 
 /* scara_rod_workcell_model:(q[10],q_dot[10])->(Lambda_0[6x6],Lambda_0o[6x6],mu_p[6],B_left[6x4],B_right[6x4],N_c[6x2],N_b[6],d[3],theta[6],loop_residual,pivot_ratio) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[10] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -174,12 +190,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a204, a205, a206, a207, a208, a209, a210, a211, a212, a213, a214;
   a000=3.4999999999999998e-01;
   a001=4.2499999999999999e-01;
-  a002=arg[0]? arg[0][0] : 0;
+  a002=hg_arg0[0];
   a003=sin(a002);
   a004=(a001*a003);
   a004=(a000+a004);
   a005=3.7500000000000000e-01;
-  a006=arg[0]? arg[0][1] : 0;
+  a006=hg_arg0[1];
   a007=cos(a006);
   a008=(a003*a007);
   a002=cos(a002);
@@ -243,7 +259,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=sqrt(a032);
   a029=(a029/a032);
   a033=3.8700000000000001e-01;
-  a034=arg[0]? arg[0][2] : 0;
+  a034=hg_arg0[2];
   a034=(a033+a034);
   a035=-2.0000000000000001e-01;
   a034=(a034+a035);
@@ -251,7 +267,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034+a036);
   a037=-5.0000000000000003e-02;
   a034=(a034+a037);
-  a038=arg[0]? arg[0][3] : 0;
+  a038=hg_arg0[3];
   a039=cos(a038);
   a040=(a010*a039);
   a038=sin(a038);
@@ -360,11 +376,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a067*a029);
   a063=(a063+a062);
   a062=-3.4999999999999998e-01;
-  a068=arg[0]? arg[0][5] : 0;
+  a068=hg_arg0[5];
   a069=sin(a068);
   a070=(a001*a069);
   a070=(a062+a070);
-  a071=arg[0]? arg[0][6] : 0;
+  a071=hg_arg0[6];
   a072=cos(a071);
   a073=(a069*a072);
   a068=cos(a068);
@@ -425,12 +441,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=casadi_fmax(a093,a016);
   a094=sqrt(a094);
   a091=(a091/a094);
-  a095=arg[0]? arg[0][7] : 0;
+  a095=hg_arg0[7];
   a033=(a033+a095);
   a033=(a033+a035);
   a033=(a033+a036);
   a033=(a033+a037);
-  a037=arg[0]? arg[0][8] : 0;
+  a037=hg_arg0[8];
   a036=cos(a037);
   a095=(a075*a036);
   a037=sin(a037);
@@ -534,7 +550,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a063+a107);
   a111=5.0000000000000000e-01;
   a059=(a059+a111);
-  if (res[0]!=0) res[0][0]=a059;
+  if (hg_res0) hg_res0[0]=a059;
   a059=(a022/a025);
   a112=(a026*a059);
   a112=(a112-a027);
@@ -628,9 +644,9 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a123*a091);
   a126=(a126+a129);
   a129=(a117+a126);
-  if (res[0]!=0) res[0][1]=a129;
+  if (hg_res0) hg_res0[1]=a129;
   a129=(a066+a109);
-  if (res[0]!=0) res[0][2]=a129;
+  if (hg_res0) hg_res0[2]=a129;
   a130=(a008/a050);
   a130=(a130/a050);
   a131=(a043*a130);
@@ -704,7 +720,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=(a141*a091);
   a145=(a145+a148);
   a148=(a136+a145);
-  if (res[0]!=0) res[0][3]=a148;
+  if (hg_res0) hg_res0[3]=a148;
   a148=(a040/a050);
   a148=(a148/a050);
   a149=(a043*a148);
@@ -779,13 +795,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163+a166);
   a166=(a154+a163);
   a167=2.0000000000000001e-01;
-  a168=arg[0]? arg[0][4] : 0;
+  a168=hg_arg0[4];
   a169=sin(a168);
   a170=(a167*a169);
   a034=(a034-a170);
   a170=(a111*a034);
   a166=(a166+a170);
-  if (res[0]!=0) res[0][4]=a166;
+  if (hg_res0) hg_res0[4]=a166;
   a166=(1./a017);
   a171=(a019/a017);
   a171=(a015-a171);
@@ -901,7 +917,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a012-a061);
   a100=(a111*a061);
   a080=(a080-a100);
-  if (res[0]!=0) res[0][5]=a080;
+  if (hg_res0) hg_res0[5]=a080;
   a080=(a067*a112);
   a090=(a060*a115);
   a087=(a064*a059);
@@ -917,7 +933,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087+a088);
   a090=(a090-a087);
   a087=(a080+a090);
-  if (res[0]!=0) res[0][6]=a087;
+  if (hg_res0) hg_res0[6]=a087;
   a087=(a119*a113);
   a088=(a116*a115);
   a101=(a118*a059);
@@ -934,10 +950,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a088+a101);
   a101=(a087+a088);
   a101=(a101+a111);
-  if (res[0]!=0) res[0][7]=a101;
+  if (hg_res0) hg_res0[7]=a101;
   a101=(a119+a128);
   a101=(-a101);
-  if (res[0]!=0) res[0][8]=a101;
+  if (hg_res0) hg_res0[8]=a101;
   a094=(a138*a113);
   a098=(a135*a115);
   a105=(a137*a059);
@@ -954,7 +970,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a098=(a098+a105);
   a105=(a094+a098);
   a105=(a105-a170);
-  if (res[0]!=0) res[0][9]=a105;
+  if (hg_res0) hg_res0[9]=a105;
   a105=(a156*a113);
   a032=(a153*a115);
   a043=(a155*a059);
@@ -970,7 +986,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a159*a121);
   a032=(a032+a043);
   a043=(a105+a032);
-  if (res[0]!=0) res[0][10]=a043;
+  if (hg_res0) hg_res0[10]=a043;
   a043=(a028*a112);
   a050=(a056*a115);
   a174=(a058*a059);
@@ -993,20 +1009,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a167=(a027+a167);
   a175=(a111*a167);
   a174=(a174+a175);
-  if (res[0]!=0) res[0][11]=a174;
-  if (res[0]!=0) res[0][12]=a129;
-  if (res[0]!=0) res[0][13]=a101;
+  if (hg_res0) hg_res0[11]=a174;
+  if (hg_res0) hg_res0[12]=a129;
+  if (hg_res0) hg_res0[13]=a101;
   a101=5.0999999999999996e+00;
-  if (res[0]!=0) res[0][14]=a101;
+  if (hg_res0) hg_res0[14]=a101;
   a101=(a138+a147);
   a129=(a100-a101);
-  if (res[0]!=0) res[0][15]=a129;
+  if (hg_res0) hg_res0[15]=a129;
   a129=(a156+a165);
   a174=(a129+a175);
   a174=(-a174);
-  if (res[0]!=0) res[0][16]=a174;
+  if (hg_res0) hg_res0[16]=a174;
   a174=(a045+a046);
-  if (res[0]!=0) res[0][17]=a174;
+  if (hg_res0) hg_res0[17]=a174;
   a176=(a067*a131);
   a177=(a060*a133);
   a178=(a064*a134);
@@ -1022,7 +1038,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a178=(a178+a179);
   a177=(a177-a178);
   a178=(a176+a177);
-  if (res[0]!=0) res[0][18]=a178;
+  if (hg_res0) hg_res0[18]=a178;
   a178=(a119*a130);
   a179=(a116*a133);
   a180=(a118*a134);
@@ -1041,11 +1057,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=-5.0000000000000000e-01;
   a182=(a181*a034);
   a180=(a180+a182);
-  if (res[0]!=0) res[0][19]=a180;
+  if (hg_res0) hg_res0[19]=a180;
   a180=(a181*a061);
   a101=(a101+a180);
   a101=(-a101);
-  if (res[0]!=0) res[0][20]=a101;
+  if (hg_res0) hg_res0[20]=a101;
   a101=(a138*a130);
   a183=(a135*a133);
   a184=(a137*a134);
@@ -1078,7 +1094,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a194=(a111*a194);
   a187=(a187+a194);
   a184=(a184+a187);
-  if (res[0]!=0) res[0][21]=a184;
+  if (hg_res0) hg_res0[21]=a184;
   a184=(a156*a130);
   a194=(a153*a133);
   a195=(a155*a134);
@@ -1107,7 +1123,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=(a111*a201);
   a197=(a197-a201);
   a195=(a195+a197);
-  if (res[0]!=0) res[0][22]=a195;
+  if (hg_res0) hg_res0[22]=a195;
   a195=(a028*a131);
   a201=(a056*a133);
   a202=(a058*a134);
@@ -1132,7 +1148,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a111*a204);
   a203=(a203-a204);
   a202=(a202+a203);
-  if (res[0]!=0) res[0][23]=a202;
+  if (hg_res0) hg_res0[23]=a202;
   a202=(a067*a149);
   a204=(a060*a151);
   a205=(a064*a152);
@@ -1149,7 +1165,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a204-a205);
   a205=(a202+a204);
   a205=(a205-a182);
-  if (res[0]!=0) res[0][24]=a205;
+  if (hg_res0) hg_res0[24]=a205;
   a205=(a119*a148);
   a206=(a116*a151);
   a207=(a118*a152);
@@ -1165,10 +1181,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a123*a158);
   a206=(a206+a207);
   a207=(a205+a206);
-  if (res[0]!=0) res[0][25]=a207;
+  if (hg_res0) hg_res0[25]=a207;
   a181=(a181*a167);
   a129=(a181-a129);
-  if (res[0]!=0) res[0][26]=a129;
+  if (hg_res0) hg_res0[26]=a129;
   a129=(a138*a148);
   a207=(a135*a151);
   a208=(a137*a152);
@@ -1193,7 +1209,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a209=(a111*a209);
   a186=(a186-a209);
   a208=(a208+a186);
-  if (res[0]!=0) res[0][27]=a208;
+  if (hg_res0) hg_res0[27]=a208;
   a208=(a156*a148);
   a209=(a153*a151);
   a210=(a155*a152);
@@ -1219,7 +1235,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(a111*a192);
   a196=(a196+a192);
   a210=(a210+a196);
-  if (res[0]!=0) res[0][28]=a210;
+  if (hg_res0) hg_res0[28]=a210;
   a210=(a028*a149);
   a192=(a056*a151);
   a212=(a058*a152);
@@ -1242,7 +1258,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a214=(a111*a214);
   a213=(a213-a214);
   a212=(a212+a213);
-  if (res[0]!=0) res[0][29]=a212;
+  if (hg_res0) hg_res0[29]=a212;
   a060=(a060*a166);
   a064=(a064*a171);
   a060=(a060+a064);
@@ -1259,7 +1275,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055+a110);
   a060=(a060+a055);
   a060=(a060+a180);
-  if (res[0]!=0) res[0][30]=a060;
+  if (hg_res0) hg_res0[30]=a060;
   a116=(a116*a166);
   a118=(a118*a171);
   a116=(a116+a118);
@@ -1276,8 +1292,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a125=(a125+a123);
   a116=(a116+a125);
   a116=(a116-a181);
-  if (res[0]!=0) res[0][31]=a116;
-  if (res[0]!=0) res[0][32]=a174;
+  if (hg_res0) hg_res0[31]=a116;
+  if (hg_res0) hg_res0[32]=a174;
   a135=(a135*a166);
   a137=(a137*a171);
   a135=(a135+a137);
@@ -1300,7 +1316,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a111*a189);
   a191=(a191-a189);
   a135=(a135+a191);
-  if (res[0]!=0) res[0][33]=a135;
+  if (hg_res0) hg_res0[33]=a135;
   a153=(a153*a166);
   a155=(a155*a171);
   a153=(a153+a155);
@@ -1323,7 +1339,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a200=(a111*a200);
   a198=(a198-a200);
   a153=(a153+a198);
-  if (res[0]!=0) res[0][34]=a153;
+  if (hg_res0) hg_res0[34]=a153;
   a056=(a056*a166);
   a058=(a058*a171);
   a056=(a056+a058);
@@ -1346,58 +1362,58 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a193=(a111*a193);
   a188=(a188+a193);
   a056=(a056+a188);
-  if (res[0]!=0) res[0][35]=a056;
-  if (res[1]!=0) res[1][0]=a111;
+  if (hg_res0) hg_res0[35]=a056;
+  if (hg_res1) hg_res1[0]=a111;
   a056=0.;
-  if (res[1]!=0) res[1][1]=a056;
-  if (res[1]!=0) res[1][2]=a056;
-  if (res[1]!=0) res[1][3]=a056;
-  if (res[1]!=0) res[1][4]=a170;
+  if (hg_res1) hg_res1[1]=a056;
+  if (hg_res1) hg_res1[2]=a056;
+  if (hg_res1) hg_res1[3]=a056;
+  if (hg_res1) hg_res1[4]=a170;
   a193=(-a100);
-  if (res[1]!=0) res[1][5]=a193;
-  if (res[1]!=0) res[1][6]=a056;
-  if (res[1]!=0) res[1][7]=a111;
-  if (res[1]!=0) res[1][8]=a056;
+  if (hg_res1) hg_res1[5]=a193;
+  if (hg_res1) hg_res1[6]=a056;
+  if (hg_res1) hg_res1[7]=a111;
+  if (hg_res1) hg_res1[8]=a056;
   a193=(-a170);
-  if (res[1]!=0) res[1][9]=a193;
-  if (res[1]!=0) res[1][10]=a056;
-  if (res[1]!=0) res[1][11]=a175;
-  if (res[1]!=0) res[1][12]=a056;
-  if (res[1]!=0) res[1][13]=a056;
-  if (res[1]!=0) res[1][14]=a111;
-  if (res[1]!=0) res[1][15]=a100;
+  if (hg_res1) hg_res1[9]=a193;
+  if (hg_res1) hg_res1[10]=a056;
+  if (hg_res1) hg_res1[11]=a175;
+  if (hg_res1) hg_res1[12]=a056;
+  if (hg_res1) hg_res1[13]=a056;
+  if (hg_res1) hg_res1[14]=a111;
+  if (hg_res1) hg_res1[15]=a100;
   a193=(-a175);
-  if (res[1]!=0) res[1][16]=a193;
-  if (res[1]!=0) res[1][17]=a056;
-  if (res[1]!=0) res[1][18]=a056;
-  if (res[1]!=0) res[1][19]=a182;
+  if (hg_res1) hg_res1[16]=a193;
+  if (hg_res1) hg_res1[17]=a056;
+  if (hg_res1) hg_res1[18]=a056;
+  if (hg_res1) hg_res1[19]=a182;
   a193=(-a180);
-  if (res[1]!=0) res[1][20]=a193;
-  if (res[1]!=0) res[1][21]=a187;
-  if (res[1]!=0) res[1][22]=a197;
-  if (res[1]!=0) res[1][23]=a203;
+  if (hg_res1) hg_res1[20]=a193;
+  if (hg_res1) hg_res1[21]=a187;
+  if (hg_res1) hg_res1[22]=a197;
+  if (hg_res1) hg_res1[23]=a203;
   a193=(-a182);
-  if (res[1]!=0) res[1][24]=a193;
-  if (res[1]!=0) res[1][25]=a056;
-  if (res[1]!=0) res[1][26]=a181;
-  if (res[1]!=0) res[1][27]=a186;
-  if (res[1]!=0) res[1][28]=a196;
-  if (res[1]!=0) res[1][29]=a213;
-  if (res[1]!=0) res[1][30]=a180;
+  if (hg_res1) hg_res1[24]=a193;
+  if (hg_res1) hg_res1[25]=a056;
+  if (hg_res1) hg_res1[26]=a181;
+  if (hg_res1) hg_res1[27]=a186;
+  if (hg_res1) hg_res1[28]=a196;
+  if (hg_res1) hg_res1[29]=a213;
+  if (hg_res1) hg_res1[30]=a180;
   a193=(-a181);
-  if (res[1]!=0) res[1][31]=a193;
-  if (res[1]!=0) res[1][32]=a056;
-  if (res[1]!=0) res[1][33]=a191;
-  if (res[1]!=0) res[1][34]=a198;
-  if (res[1]!=0) res[1][35]=a188;
-  a193=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[31]=a193;
+  if (hg_res1) hg_res1[32]=a056;
+  if (hg_res1) hg_res1[33]=a191;
+  if (hg_res1) hg_res1[34]=a198;
+  if (hg_res1) hg_res1[35]=a188;
+  a193=hg_arg1[0];
   a211=(a001*a193);
   a185=(a006*a211);
   a053=6.;
   a211=(a007*a211);
   a054=(a053*a211);
   a057=1.1250000000000000e+00;
-  a028=arg[1]? arg[1][1] : 0;
+  a028=hg_arg1[1];
   a058=(a193+a028);
   a153=(a057*a058);
   a054=(a054+a153);
@@ -1436,7 +1452,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a132=(a039*a211);
   a137=(a038*a162);
   a132=(a132-a137);
-  a137=arg[1]? arg[1][3] : 0;
+  a137=hg_arg1[3];
   a174=(a164*a137);
   a132=(a132+a174);
   a174=(a144*a132);
@@ -1499,10 +1515,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041*a116);
   a164=(a164+a041);
   a041=(a116*a044);
-  a003=arg[1]? arg[1][2] : 0;
+  a003=hg_arg1[2];
   a125=(a003*a040);
   a041=(a041+a125);
-  a125=arg[1]? arg[1][4] : 0;
+  a125=hg_arg1[4];
   a041=(a041*a125);
   a164=(a164-a041);
   a063=(a063*a164);
@@ -1544,12 +1560,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a202=(a202*a176);
   a063=(a063+a202);
   a007=(a007-a063);
-  a063=arg[1]? arg[1][5] : 0;
+  a063=hg_arg1[5];
   a202=(a001*a063);
   a000=(a071*a202);
   a202=(a072*a202);
   a011=(a053*a202);
-  a002=arg[1]? arg[1][6] : 0;
+  a002=hg_arg1[6];
   a189=(a063+a002);
   a041=(a057*a189);
   a011=(a011+a041);
@@ -1586,7 +1602,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a174=(a036*a202);
   a150=(a037*a162);
   a174=(a174-a150);
-  a150=arg[1]? arg[1][8] : 0;
+  a150=hg_arg1[8];
   a054=(a057*a150);
   a174=(a174+a054);
   a054=(a144*a174);
@@ -1650,10 +1666,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123*a185);
   a057=(a057+a123);
   a099=(a185*a099);
-  a123=arg[1]? arg[1][7] : 0;
+  a123=hg_arg1[7];
   a069=(a123*a095);
   a099=(a099+a069);
-  a069=arg[1]? arg[1][9] : 0;
+  a069=hg_arg1[9];
   a099=(a099*a069);
   a057=(a057-a099);
   a107=(a107*a057);
@@ -1718,7 +1734,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=(a116*a028);
   a204=(a204-a181);
   a007=(a007+a204);
-  if (res[2]!=0) res[2][0]=a007;
+  if (hg_res2) hg_res2[0]=a007;
   a007=(a112*a141);
   a204=(a115*a006);
   a181=(a059*a153);
@@ -1765,7 +1781,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a182=(a107*a049);
   a180=(a180-a182);
   a007=(a007+a180);
-  if (res[2]!=0) res[2][1]=a007;
+  if (hg_res2) hg_res2[1]=a007;
   a066=(a066*a164);
   a119=(a119*a132);
   a066=(a066-a119);
@@ -1793,7 +1809,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=-4.9050000000000002e+00;
   a109=(a109-a065);
   a066=(a066+a109);
-  if (res[2]!=0) res[2][2]=a066;
+  if (hg_res2) hg_res2[2]=a066;
   a066=(a131*a141);
   a109=(a133*a006);
   a128=(a134*a153);
@@ -1857,7 +1873,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a198=(a065*a061);
   a188=(a188-a198);
   a066=(a066+a188);
-  if (res[2]!=0) res[2][3]=a066;
+  if (hg_res2) hg_res2[3]=a066;
   a066=(a149*a141);
   a188=(a151*a006);
   a198=(a152*a153);
@@ -1912,7 +1928,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065*a167);
   a191=(a191+a065);
   a066=(a066+a191);
-  if (res[2]!=0) res[2][4]=a066;
+  if (hg_res2) hg_res2[4]=a066;
   a006=(a166*a006);
   a153=(a171*a153);
   a006=(a006+a153);
@@ -1956,78 +1972,78 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028-a111);
   a213=(a213+a028);
   a006=(a006+a213);
-  if (res[2]!=0) res[2][5]=a006;
-  if (res[3]!=0) res[3][0]=a018;
+  if (hg_res2) hg_res2[5]=a006;
+  if (hg_res3) hg_res3[0]=a018;
   a115=(-a115);
-  if (res[3]!=0) res[3][1]=a115;
-  if (res[3]!=0) res[3][2]=a056;
+  if (hg_res3) hg_res3[1]=a115;
+  if (hg_res3) hg_res3[2]=a056;
   a133=(-a133);
-  if (res[3]!=0) res[3][3]=a133;
+  if (hg_res3) hg_res3[3]=a133;
   a151=(-a151);
-  if (res[3]!=0) res[3][4]=a151;
-  if (res[3]!=0) res[3][5]=a166;
-  if (res[3]!=0) res[3][6]=a020;
+  if (hg_res3) hg_res3[4]=a151;
+  if (hg_res3) hg_res3[5]=a166;
+  if (hg_res3) hg_res3[6]=a020;
   a059=(-a059);
-  if (res[3]!=0) res[3][7]=a059;
-  if (res[3]!=0) res[3][8]=a056;
+  if (hg_res3) hg_res3[7]=a059;
+  if (hg_res3) hg_res3[8]=a056;
   a134=(-a134);
-  if (res[3]!=0) res[3][9]=a134;
+  if (hg_res3) hg_res3[9]=a134;
   a152=(-a152);
-  if (res[3]!=0) res[3][10]=a152;
-  if (res[3]!=0) res[3][11]=a171;
-  if (res[3]!=0) res[3][12]=a047;
+  if (hg_res3) hg_res3[10]=a152;
+  if (hg_res3) hg_res3[11]=a171;
+  if (hg_res3) hg_res3[12]=a047;
   a113=(-a113);
-  if (res[3]!=0) res[3][13]=a113;
-  if (res[3]!=0) res[3][14]=a015;
+  if (hg_res3) hg_res3[13]=a113;
+  if (hg_res3) hg_res3[14]=a015;
   a130=(-a130);
-  if (res[3]!=0) res[3][15]=a130;
+  if (hg_res3) hg_res3[15]=a130;
   a148=(-a148);
-  if (res[3]!=0) res[3][16]=a148;
-  if (res[3]!=0) res[3][17]=a173;
-  if (res[3]!=0) res[3][18]=a029;
-  if (res[3]!=0) res[3][19]=a112;
-  if (res[3]!=0) res[3][20]=a056;
-  if (res[3]!=0) res[3][21]=a131;
-  if (res[3]!=0) res[3][22]=a149;
-  if (res[3]!=0) res[3][23]=a172;
-  if (res[4]!=0) res[4][0]=a081;
+  if (hg_res3) hg_res3[16]=a148;
+  if (hg_res3) hg_res3[17]=a173;
+  if (hg_res3) hg_res3[18]=a029;
+  if (hg_res3) hg_res3[19]=a112;
+  if (hg_res3) hg_res3[20]=a056;
+  if (hg_res3) hg_res3[21]=a131;
+  if (hg_res3) hg_res3[22]=a149;
+  if (hg_res3) hg_res3[23]=a172;
+  if (hg_res4) hg_res4[0]=a081;
   a124=(-a124);
-  if (res[4]!=0) res[4][1]=a124;
-  if (res[4]!=0) res[4][2]=a056;
+  if (hg_res4) hg_res4[1]=a124;
+  if (hg_res4) hg_res4[2]=a056;
   a142=(-a142);
-  if (res[4]!=0) res[4][3]=a142;
+  if (hg_res4) hg_res4[3]=a142;
   a160=(-a160);
-  if (res[4]!=0) res[4][4]=a160;
-  if (res[4]!=0) res[4][5]=a017;
-  if (res[4]!=0) res[4][6]=a083;
+  if (hg_res4) hg_res4[4]=a160;
+  if (hg_res4) hg_res4[5]=a017;
+  if (hg_res4) hg_res4[6]=a083;
   a120=(-a120);
-  if (res[4]!=0) res[4][7]=a120;
-  if (res[4]!=0) res[4][8]=a056;
+  if (hg_res4) hg_res4[7]=a120;
+  if (hg_res4) hg_res4[8]=a056;
   a143=(-a143);
-  if (res[4]!=0) res[4][9]=a143;
+  if (hg_res4) hg_res4[9]=a143;
   a161=(-a161);
-  if (res[4]!=0) res[4][10]=a161;
-  if (res[4]!=0) res[4][11]=a025;
-  if (res[4]!=0) res[4][12]=a102;
+  if (hg_res4) hg_res4[10]=a161;
+  if (hg_res4) hg_res4[11]=a025;
+  if (hg_res4) hg_res4[12]=a102;
   a122=(-a122);
-  if (res[4]!=0) res[4][13]=a122;
-  if (res[4]!=0) res[4][14]=a015;
+  if (hg_res4) hg_res4[13]=a122;
+  if (hg_res4) hg_res4[14]=a015;
   a139=(-a139);
-  if (res[4]!=0) res[4][15]=a139;
+  if (hg_res4) hg_res4[15]=a139;
   a157=(-a157);
-  if (res[4]!=0) res[4][16]=a157;
-  if (res[4]!=0) res[4][17]=a104;
-  if (res[4]!=0) res[4][18]=a091;
-  if (res[4]!=0) res[4][19]=a121;
-  if (res[4]!=0) res[4][20]=a056;
-  if (res[4]!=0) res[4][21]=a140;
-  if (res[4]!=0) res[4][22]=a158;
-  if (res[4]!=0) res[4][23]=a026;
-  if (res[5]!=0) res[5][0]=a056;
+  if (hg_res4) hg_res4[16]=a157;
+  if (hg_res4) hg_res4[17]=a104;
+  if (hg_res4) hg_res4[18]=a091;
+  if (hg_res4) hg_res4[19]=a121;
+  if (hg_res4) hg_res4[20]=a056;
+  if (hg_res4) hg_res4[21]=a140;
+  if (hg_res4) hg_res4[22]=a158;
+  if (hg_res4) hg_res4[23]=a026;
+  if (hg_res5) hg_res5[0]=a056;
   a026=2.8734788556634538e-01;
-  if (res[5]!=0) res[5][1]=a026;
+  if (hg_res5) hg_res5[1]=a026;
   a158=-9.5782628522115132e-01;
-  if (res[5]!=0) res[5][2]=a158;
+  if (hg_res5) hg_res5[2]=a158;
   a140=2.9999999999999999e-01;
   a121=(a140*a010);
   a121=(a061+a121);
@@ -2036,20 +2052,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a104=(a034+a104);
   a157=(a026*a104);
   a091=(a091-a157);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a140=(a140*a009);
   a140=(a167-a140);
   a091=(a158*a140);
   a091=(-a091);
-  if (res[5]!=0) res[5][4]=a091;
+  if (hg_res5) hg_res5[4]=a091;
   a091=(a026*a140);
-  if (res[5]!=0) res[5][5]=a091;
+  if (hg_res5) hg_res5[5]=a091;
   a091=9.4072086838359725e-01;
-  if (res[5]!=0) res[5][6]=a091;
+  if (hg_res5) hg_res5[6]=a091;
   a157=-1.8814417367671946e-01;
-  if (res[5]!=0) res[5][7]=a157;
+  if (hg_res5) hg_res5[7]=a157;
   a139=2.8221626051507914e-01;
-  if (res[5]!=0) res[5][8]=a139;
+  if (hg_res5) hg_res5[8]=a139;
   a122=-2.9999999999999999e-01;
   a102=(a122*a010);
   a102=(a061+a102);
@@ -2058,17 +2074,17 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a034+a161);
   a143=(a157*a161);
   a025=(a025-a143);
-  if (res[5]!=0) res[5][9]=a025;
+  if (hg_res5) hg_res5[9]=a025;
   a025=(a091*a161);
   a122=(a122*a009);
   a122=(a167-a122);
   a143=(a139*a122);
   a025=(a025-a143);
-  if (res[5]!=0) res[5][10]=a025;
+  if (hg_res5) hg_res5[10]=a025;
   a025=(a157*a122);
   a143=(a091*a102);
   a025=(a025-a143);
-  if (res[5]!=0) res[5][11]=a025;
+  if (hg_res5) hg_res5[11]=a025;
   a025=(a056<=a013);
   a143=(a025?a015:0);
   a025=(!a025);
@@ -2158,23 +2174,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=(a013*a027);
   a013=(a013*a025);
   a004=(-a013);
-  if (res[6]!=0) res[6][0]=a004;
+  if (hg_res6) hg_res6[0]=a004;
   a017=(a017*a012);
   a017=(a017*a022);
   a022=(-a017);
-  if (res[6]!=0) res[6][1]=a022;
-  if (res[6]!=0) res[6][2]=a056;
+  if (hg_res6) hg_res6[1]=a022;
+  if (hg_res6) hg_res6[2]=a056;
   a044=(a044*a142);
   a044=(a044*a160);
   a160=(-a044);
-  if (res[6]!=0) res[6][3]=a160;
+  if (hg_res6) hg_res6[3]=a160;
   a124=(a124*a042);
   a124=(a124*a143);
   a143=(-a124);
-  if (res[6]!=0) res[6][4]=a143;
+  if (hg_res6) hg_res6[4]=a143;
   a025=(a027*a025);
   a027=(a027-a025);
-  if (res[6]!=0) res[6][5]=a027;
+  if (hg_res6) hg_res6[5]=a027;
   a027=(a116*a140);
   a025=(a107*a104);
   a027=(a027-a025);
@@ -2198,7 +2214,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026*a116);
   a027=(a027+a026);
   a027=(-a027);
-  if (res[7]!=0) res[7][0]=a027;
+  if (hg_res7) hg_res7[0]=a027;
   a027=(a116*a122);
   a026=(a107*a161);
   a027=(a027-a026);
@@ -2226,7 +2242,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157*a116);
   a026=(a026+a157);
   a026=(-a026);
-  if (res[7]!=0) res[7][1]=a026;
+  if (hg_res7) hg_res7[1]=a026;
   a044=(a044*a137);
   a013=(a013*a164);
   a017=(a017*a132);
@@ -2234,13 +2250,13 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044-a013);
   a124=(a124*a176);
   a044=(a044-a124);
-  if (res[7]!=0) res[7][2]=a044;
-  if (res[8]!=0) res[8][0]=a193;
-  if (res[8]!=0) res[8][1]=a069;
-  if (res[8]!=0) res[8][2]=a003;
-  if (res[8]!=0) res[8][3]=a107;
-  if (res[8]!=0) res[8][4]=a071;
-  if (res[8]!=0) res[8][5]=a116;
+  if (hg_res7) hg_res7[2]=a044;
+  if (hg_res8) hg_res8[0]=a193;
+  if (hg_res8) hg_res8[1]=a069;
+  if (hg_res8) hg_res8[2]=a003;
+  if (hg_res8) hg_res8[3]=a107;
+  if (hg_res8) hg_res8[4]=a071;
+  if (hg_res8) hg_res8[5]=a116;
   a116=(a035*a009);
   a167=(a167-a116);
   a089=(a089-a167);
@@ -2262,7 +2278,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a095=casadi_fabs(a095);
   a073=casadi_fmax(a073,a095);
   a073=casadi_fmax(a073,a056);
-  a056=arg[0]? arg[0][9] : 0;
+  a056=hg_arg0[9];
   a095=cos(a056);
   a040=(a096*a095);
   a009=(a009-a040);
@@ -2288,7 +2304,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a095=casadi_fabs(a095);
   a073=casadi_fmax(a073,a095);
   a089=casadi_fmax(a089,a073);
-  if (res[9]!=0) res[9][0]=a089;
+  if (hg_res9) hg_res9[0]=a089;
   a089=casadi_fabs(a014);
   a073=casadi_fabs(a021);
   a089=casadi_fmax(a089,a073);
@@ -2337,7 +2353,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a016=casadi_fmax(a016,a048);
   a023=(a023/a016);
   a073=casadi_fmin(a073,a023);
-  if (res[10]!=0) res[10][0]=a073;
+  if (hg_res10) hg_res10[0]=a073;
   return 0;
 }
 
@@ -2437,6 +2453,15 @@ CASADI_SYMBOL_EXPORT int scara_rod_workcell_model_work_bytes(casadi_int *sz_arg,
 
 /* scara_rod_workcell_distribute:(q[10],q_dot[10],f[6],squeeze)->(tau[10],tau_unsaturated[10],tau_safe[10],loop_residual,pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2455,12 +2480,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=1.;
   a001=3.4999999999999998e-01;
   a002=4.2499999999999999e-01;
-  a003=arg[0]? arg[0][0] : 0;
+  a003=hg_arg0[0];
   a004=sin(a003);
   a005=(a002*a004);
   a005=(a001+a005);
   a006=3.7500000000000000e-01;
-  a007=arg[0]? arg[0][1] : 0;
+  a007=hg_arg0[1];
   a008=cos(a007);
   a009=(a004*a008);
   a003=cos(a003);
@@ -2484,7 +2509,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=(a015*a017);
   a015=(a001+a015);
   a017=3.8700000000000001e-01;
-  a018=arg[0]? arg[0][2] : 0;
+  a018=hg_arg0[2];
   a018=(a017+a018);
   a019=-2.0000000000000001e-01;
   a018=(a018+a019);
@@ -2492,7 +2517,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a018+a020);
   a021=-5.0000000000000003e-02;
   a018=(a018+a021);
-  a022=arg[0]? arg[0][3] : 0;
+  a022=hg_arg0[3];
   a023=cos(a022);
   a024=(a011*a023);
   a008=(a003*a008);
@@ -2798,18 +2823,18 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a070/a046);
   a046=(a027*a070);
   a062=(a062+a046);
-  a046=arg[2]? arg[2][0] : 0;
+  a046=hg_arg2[0];
   a048=(a045*a046);
-  a001=arg[2]? arg[2][1] : 0;
+  a001=hg_arg2[1];
   a053=(a037*a001);
   a048=(a048-a053);
-  a053=arg[2]? arg[2][3] : 0;
+  a053=hg_arg2[3];
   a051=(a040*a053);
   a048=(a048-a051);
-  a051=arg[2]? arg[2][4] : 0;
+  a051=hg_arg2[4];
   a052=(a043*a051);
   a048=(a048-a052);
-  a052=arg[2]? arg[2][5] : 0;
+  a052=hg_arg2[5];
   a059=(a027*a052);
   a048=(a048+a059);
   a059=casadi_sq(a062);
@@ -2852,11 +2877,11 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=casadi_sq(a073);
   a059=(a059+a061);
   a061=-3.4999999999999998e-01;
-  a074=arg[0]? arg[0][5] : 0;
+  a074=hg_arg0[5];
   a075=sin(a074);
   a076=(a002*a075);
   a076=(a061+a076);
-  a077=arg[0]? arg[0][6] : 0;
+  a077=hg_arg0[6];
   a078=cos(a077);
   a079=(a075*a078);
   a074=cos(a074);
@@ -2917,12 +2942,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a093=casadi_fmax(a092,a028);
   a093=sqrt(a093);
   a077=(a077/a093);
-  a094=arg[0]? arg[0][7] : 0;
+  a094=hg_arg0[7];
   a017=(a017+a094);
   a017=(a017+a019);
   a017=(a017+a020);
   a017=(a017+a021);
-  a021=arg[0]? arg[0][8] : 0;
+  a021=hg_arg0[8];
   a020=cos(a021);
   a094=(a081*a020);
   a021=sin(a021);
@@ -3263,7 +3288,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a040*a090);
   a027=(a027-a120);
   a027=(a027/a037);
-  a120=arg[2]? arg[2][2] : 0;
+  a120=hg_arg2[2];
   a121=(a040*a048);
   a122=(a027*a061);
   a121=(a121+a122);
@@ -3839,7 +3864,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a052=sqrt(a052);
   a015=(a015/a052);
   a042=4.0000000000000002e-01;
-  a051=arg[0]? arg[0][4] : 0;
+  a051=hg_arg0[4];
   a032=sin(a051);
   a053=(a042*a032);
   a010=(a010*a023);
@@ -4006,7 +4031,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a077=(a077+a105);
   a035=(a035-a077);
   a035=(a035/a052);
-  a077=arg[3]? arg[3][0] : 0;
+  a077=hg_arg3[0];
   a105=(a023*a048);
   a054=(a104*a061);
   a105=(a105+a054);
@@ -4109,7 +4134,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a062=(a062+a141);
   a047=(a047*a077);
   a062=(a062-a047);
-  if (res[0]!=0) res[0][0]=a062;
+  if (hg_res0) hg_res0[0]=a062;
   a057=(a057*a048);
   a091=(a091*a061);
   a057=(a057+a091);
@@ -4121,7 +4146,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a057+a065);
   a049=(a049*a077);
   a057=(a057-a049);
-  if (res[0]!=0) res[0][1]=a057;
+  if (hg_res0) hg_res0[1]=a057;
   a058=(a058*a048);
   a099=(a099*a061);
   a058=(a058+a099);
@@ -4134,7 +4159,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a058+a071);
   a005=(a005*a077);
   a058=(a058+a005);
-  if (res[0]!=0) res[0][2]=a058;
+  if (hg_res0) hg_res0[2]=a058;
   a073=(a073*a048);
   a093=(a093*a061);
   a073=(a073+a093);
@@ -4146,8 +4171,8 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=(a073+a060);
   a036=(a036*a077);
   a073=(a073+a036);
-  if (res[0]!=0) res[0][3]=a073;
-  if (res[0]!=0) res[0][4]=a013;
+  if (hg_res0) hg_res0[3]=a073;
+  if (hg_res0) hg_res0[4]=a013;
   a103=(a103*a048);
   a097=(a097*a061);
   a103=(a103+a097);
@@ -4159,7 +4184,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a103+a072);
   a085=(a085*a077);
   a103=(a103+a085);
-  if (res[0]!=0) res[0][5]=a103;
+  if (hg_res0) hg_res0[5]=a103;
   a084=(a084*a048);
   a101=(a101*a061);
   a084=(a084+a101);
@@ -4171,7 +4196,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084+a114);
   a087=(a087*a077);
   a084=(a084+a087);
-  if (res[0]!=0) res[0][6]=a084;
+  if (hg_res0) hg_res0[6]=a084;
   a086=(a086*a048);
   a118=(a118*a061);
   a086=(a086+a118);
@@ -4184,7 +4209,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=(a086+a115);
   a053=(a053*a077);
   a086=(a086-a053);
-  if (res[0]!=0) res[0][7]=a086;
+  if (hg_res0) hg_res0[7]=a086;
   a045=(a045*a048);
   a119=(a119*a061);
   a045=(a045+a119);
@@ -4196,65 +4221,65 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045+a100);
   a042=(a042*a077);
   a045=(a045-a042);
-  if (res[0]!=0) res[0][8]=a045;
-  if (res[0]!=0) res[0][9]=a013;
-  if (res[1]!=0) res[1][0]=a062;
-  if (res[1]!=0) res[1][1]=a057;
-  if (res[1]!=0) res[1][2]=a058;
-  if (res[1]!=0) res[1][3]=a073;
-  if (res[1]!=0) res[1][4]=a013;
-  if (res[1]!=0) res[1][5]=a103;
-  if (res[1]!=0) res[1][6]=a084;
-  if (res[1]!=0) res[1][7]=a086;
-  if (res[1]!=0) res[1][8]=a045;
-  if (res[1]!=0) res[1][9]=a013;
+  if (hg_res0) hg_res0[8]=a045;
+  if (hg_res0) hg_res0[9]=a013;
+  if (hg_res1) hg_res1[0]=a062;
+  if (hg_res1) hg_res1[1]=a057;
+  if (hg_res1) hg_res1[2]=a058;
+  if (hg_res1) hg_res1[3]=a073;
+  if (hg_res1) hg_res1[4]=a013;
+  if (hg_res1) hg_res1[5]=a103;
+  if (hg_res1) hg_res1[6]=a084;
+  if (hg_res1) hg_res1[7]=a086;
+  if (hg_res1) hg_res1[8]=a045;
+  if (hg_res1) hg_res1[9]=a013;
   a045=9.4349724999999992e+01;
-  a086=arg[1]? arg[1][0] : 0;
+  a086=hg_arg1[0];
   a045=(a045*a086);
   a045=(-a045);
-  if (res[2]!=0) res[2][0]=a045;
+  if (hg_res2) hg_res2[0]=a045;
   a045=1.4363200000000003e+01;
-  a086=arg[1]? arg[1][1] : 0;
+  a086=hg_arg1[1];
   a045=(a045*a086);
   a045=(-a045);
-  if (res[2]!=0) res[2][1]=a045;
+  if (hg_res2) hg_res2[1]=a045;
   a045=2.5015500000000003e+01;
   a086=56.;
-  a084=arg[1]? arg[1][2] : 0;
+  a084=hg_arg1[2];
   a086=(a086*a084);
   a086=(a045-a086);
-  if (res[2]!=0) res[2][2]=a086;
+  if (hg_res2) hg_res2[2]=a086;
   a086=7.1725000000000017e-01;
-  a084=arg[1]? arg[1][3] : 0;
+  a084=hg_arg1[3];
   a086=(a086*a084);
   a086=(-a086);
-  if (res[2]!=0) res[2][3]=a086;
+  if (hg_res2) hg_res2[3]=a086;
   a086=7.0025000000000004e-01;
-  a084=arg[1]? arg[1][4] : 0;
+  a084=hg_arg1[4];
   a086=(a086*a084);
   a086=(-a086);
-  if (res[2]!=0) res[2][4]=a086;
+  if (hg_res2) hg_res2[4]=a086;
   a086=8.7249474999999990e+01;
-  a084=arg[1]? arg[1][5] : 0;
+  a084=hg_arg1[5];
   a086=(a086*a084);
   a086=(-a086);
-  if (res[2]!=0) res[2][5]=a086;
+  if (hg_res2) hg_res2[5]=a086;
   a086=1.2256699999999995e+01;
-  a084=arg[1]? arg[1][6] : 0;
+  a084=hg_arg1[6];
   a086=(a086*a084);
   a086=(-a086);
-  if (res[2]!=0) res[2][6]=a086;
+  if (hg_res2) hg_res2[6]=a086;
   a086=46.;
-  a084=arg[1]? arg[1][7] : 0;
+  a084=hg_arg1[7];
   a086=(a086*a084);
   a045=(a045-a086);
-  if (res[2]!=0) res[2][7]=a045;
+  if (hg_res2) hg_res2[7]=a045;
   a045=1.6999999999999998e-02;
-  a086=arg[1]? arg[1][8] : 0;
+  a086=hg_arg1[8];
   a045=(a045*a086);
   a045=(-a045);
-  if (res[2]!=0) res[2][8]=a045;
-  if (res[2]!=0) res[2][9]=a013;
+  if (hg_res2) hg_res2[8]=a045;
+  if (hg_res2) hg_res2[9]=a013;
   a045=2.0000000000000001e-01;
   a086=(a045*a010);
   a008=(a008+a086);
@@ -4285,7 +4310,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=casadi_fmax(a079,a013);
   a080=(a080*a020);
   a095=(a095+a080);
-  a080=arg[0]? arg[0][9] : 0;
+  a080=hg_arg0[9];
   a020=cos(a080);
   a013=(a095*a020);
   a010=(a010-a013);
@@ -4315,7 +4340,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=casadi_fabs(a020);
   a079=casadi_fmax(a079,a020);
   a006=casadi_fmax(a006,a079);
-  if (res[3]!=0) res[3][0]=a006;
+  if (hg_res3) hg_res3[0]=a006;
   a006=casadi_fabs(a014);
   a079=casadi_fabs(a050);
   a006=casadi_fmax(a006,a079);
@@ -4391,7 +4416,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a054/a033);
   a059=casadi_fmin(a059,a054);
   a079=casadi_fmin(a079,a059);
-  if (res[4]!=0) res[4][0]=a079;
+  if (hg_res4) hg_res4[0]=a079;
   return 0;
 }
 
@@ -4483,56 +4508,58 @@ CASADI_SYMBOL_EXPORT int scara_rod_workcell_distribute_work_bytes(casadi_int *sz
 
 /* scara_rod_workcell_distribute_safe:(q[10],q_dot[10])->(tau_safe[10]) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=9.4349724999999992e+01;
-  a1=arg[1]? arg[1][0] : 0;
+  a1=hg_arg1[0];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][0]=a0;
+  if (hg_res0) hg_res0[0]=a0;
   a0=1.4363200000000003e+01;
-  a1=arg[1]? arg[1][1] : 0;
+  a1=hg_arg1[1];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][1]=a0;
+  if (hg_res0) hg_res0[1]=a0;
   a0=2.5015500000000003e+01;
   a1=56.;
-  a2=arg[1]? arg[1][2] : 0;
+  a2=hg_arg1[2];
   a1=(a1*a2);
   a1=(a0-a1);
-  if (res[0]!=0) res[0][2]=a1;
+  if (hg_res0) hg_res0[2]=a1;
   a1=7.1725000000000017e-01;
-  a2=arg[1]? arg[1][3] : 0;
+  a2=hg_arg1[3];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][3]=a1;
+  if (hg_res0) hg_res0[3]=a1;
   a1=7.0025000000000004e-01;
-  a2=arg[1]? arg[1][4] : 0;
+  a2=hg_arg1[4];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][4]=a1;
+  if (hg_res0) hg_res0[4]=a1;
   a1=8.7249474999999990e+01;
-  a2=arg[1]? arg[1][5] : 0;
+  a2=hg_arg1[5];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][5]=a1;
+  if (hg_res0) hg_res0[5]=a1;
   a1=1.2256699999999995e+01;
-  a2=arg[1]? arg[1][6] : 0;
+  a2=hg_arg1[6];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][6]=a1;
+  if (hg_res0) hg_res0[6]=a1;
   a1=46.;
-  a2=arg[1]? arg[1][7] : 0;
+  a2=hg_arg1[7];
   a1=(a1*a2);
   a0=(a0-a1);
-  if (res[0]!=0) res[0][7]=a0;
+  if (hg_res0) hg_res0[7]=a0;
   a0=1.6999999999999998e-02;
-  a1=arg[1]? arg[1][8] : 0;
+  a1=hg_arg1[8];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][8]=a0;
+  if (hg_res0) hg_res0[8]=a0;
   a0=0.;
-  if (res[0]!=0) res[0][9]=a0;
+  if (hg_res0) hg_res0[9]=a0;
   return 0;
 }
 
@@ -4612,6 +4639,29 @@ CASADI_SYMBOL_EXPORT int scara_rod_workcell_distribute_safe_work_bytes(casadi_in
 
 /* scara_rod_workcell_control:(q[10],q_dot[10],theta_ref[6],theta_dot_ref[6],k_v,alpha_d[2],k_f,f_sensor_left[6],f_sensor_right[6],squeeze)->(tau[10],tau_unsaturated[10],tau_safe[10],f[6],alpha_cmd[2],alpha_meas[2],theta[6],theta_dot_0[6],theta_dot_comm[6],power_projected,power_total,loop_residual,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
+  casadi_real* hg_res11 = res[11];
+  casadi_real* hg_res12 = res[12];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -4645,12 +4695,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=1.;
   a001=3.4999999999999998e-01;
   a002=4.2499999999999999e-01;
-  a003=arg[0]? arg[0][0] : 0;
+  a003=hg_arg0[0];
   a004=sin(a003);
   a005=(a002*a004);
   a005=(a001+a005);
   a006=3.7500000000000000e-01;
-  a007=arg[0]? arg[0][1] : 0;
+  a007=hg_arg0[1];
   a008=cos(a007);
   a009=(a004*a008);
   a003=cos(a003);
@@ -4674,7 +4724,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017*a019);
   a017=(a014+a017);
   a019=3.8700000000000001e-01;
-  a020=arg[0]? arg[0][2] : 0;
+  a020=hg_arg0[2];
   a020=(a019+a020);
   a021=-2.0000000000000001e-01;
   a020=(a020+a021);
@@ -4682,7 +4732,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=(a020+a022);
   a023=-5.0000000000000003e-02;
   a024=(a020+a023);
-  a025=arg[0]? arg[0][3] : 0;
+  a025=hg_arg0[3];
   a026=cos(a025);
   a027=(a011*a026);
   a028=(a003*a008);
@@ -5025,11 +5075,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a089*a060);
   a085=(a085+a070);
   a070=-3.4999999999999998e-01;
-  a090=arg[0]? arg[0][5] : 0;
+  a090=hg_arg0[5];
   a091=sin(a090);
   a092=(a002*a091);
   a092=(a070+a092);
-  a093=arg[0]? arg[0][6] : 0;
+  a093=hg_arg0[6];
   a094=cos(a093);
   a095=(a091*a094);
   a090=cos(a090);
@@ -5090,12 +5140,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=casadi_fmax(a115,a033);
   a116=sqrt(a116);
   a113=(a113/a116);
-  a117=arg[0]? arg[0][7] : 0;
+  a117=hg_arg0[7];
   a019=(a019+a117);
   a019=(a019+a021);
   a019=(a019+a022);
   a023=(a019+a023);
-  a022=arg[0]? arg[0][8] : 0;
+  a022=hg_arg0[8];
   a117=cos(a022);
   a118=(a097*a117);
   a022=sin(a022);
@@ -5199,18 +5249,18 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a085+a130);
   a134=5.0000000000000000e-01;
   a066=(a066+a134);
-  a135=arg[3]? arg[3][0] : 0;
-  a136=arg[4]? arg[4][0] : 0;
-  a137=arg[2]? arg[2][0] : 0;
-  a138=arg[1]? arg[1][0] : 0;
+  a135=hg_arg3[0];
+  a136=hg_arg4[0];
+  a137=hg_arg2[0];
+  a138=hg_arg1[0];
   a014=(a014*a138);
-  a139=arg[1]? arg[1][1] : 0;
+  a139=hg_arg1[1];
   a005=(a005*a139);
   a014=(a014+a005);
-  a005=arg[1]? arg[1][3] : 0;
+  a005=hg_arg1[3];
   a140=(a013*a005);
   a014=(a014+a140);
-  a140=arg[1]? arg[1][4] : 0;
+  a140=hg_arg1[4];
   a141=(a029*a140);
   a141=(a014-a141);
   a137=(a137-a141);
@@ -5374,7 +5424,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a175+a180);
   a180=(a168+a175);
   a182=2.0000000000000001e-01;
-  a183=arg[0]? arg[0][4] : 0;
+  a183=hg_arg0[4];
   a184=sin(a183);
   a185=(a182*a184);
   a024=(a024-a185);
@@ -5913,8 +5963,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a143=(a143-a213);
   a143=(a143/a142);
   a213=(a137*a135);
-  a052=arg[3]? arg[3][1] : 0;
-  a102=arg[2]? arg[2][1] : 0;
+  a052=hg_arg3[1];
+  a102=hg_arg2[1];
   a057=(a040*a140);
   a003=(a003*a139);
   a264=(a043*a005);
@@ -5925,9 +5975,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a052=(a052+a102);
   a102=(a160*a052);
   a213=(a213+a102);
-  a102=arg[3]? arg[3][2] : 0;
-  a264=arg[2]? arg[2][2] : 0;
-  a058=arg[1]? arg[1][2] : 0;
+  a102=hg_arg3[2];
+  a264=hg_arg2[2];
+  a058=hg_arg1[2];
   a069=(a069*a140);
   a069=(a058+a069);
   a264=(a264-a069);
@@ -5935,24 +5985,24 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a102=(a102+a264);
   a264=(a191*a102);
   a213=(a213+a264);
-  a264=arg[3]? arg[3][3] : 0;
-  a281=arg[2]? arg[2][3] : 0;
+  a264=hg_arg3[3];
+  a281=hg_arg2[3];
   a282=(a009*a140);
   a281=(a281-a282);
   a281=(a136*a281);
   a264=(a264+a281);
   a281=(a195*a264);
   a213=(a213+a281);
-  a281=arg[3]? arg[3][4] : 0;
-  a283=arg[2]? arg[2][4] : 0;
+  a281=hg_arg3[4];
+  a283=hg_arg2[4];
   a284=(a027*a140);
   a283=(a283-a284);
   a283=(a136*a283);
   a281=(a281+a283);
   a283=(a257*a281);
   a213=(a213+a283);
-  a283=arg[3]? arg[3][5] : 0;
-  a285=arg[2]? arg[2][5] : 0;
+  a283=hg_arg3[5];
+  a285=hg_arg2[5];
   a286=(a138+a139);
   a287=(a286+a005);
   a285=(a285-a287);
@@ -6328,8 +6378,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a283=(a283-a296);
   a296=(a063*a283);
   a143=(a143+a296);
-  a296=arg[5]? arg[5][1] : 0;
-  a312=arg[6]? arg[6][0] : 0;
+  a296=hg_arg5[1];
+  a312=hg_arg6[0];
   a309=1.3303802104754785e+00;
   a280=7.0710678118654757e-01;
   a213=(a185/a280);
@@ -6399,16 +6449,16 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a202=(a202-a166);
   a309=(a309-a202);
   a309=(a309/a280);
-  a202=arg[7]? arg[7][0] : 0;
+  a202=hg_arg7[0];
   a166=(a009*a202);
-  a271=arg[7]? arg[7][1] : 0;
+  a271=hg_arg7[1];
   a205=(a004*a271);
   a166=(a166-a205);
-  a205=arg[8]? arg[8][0] : 0;
+  a205=hg_arg8[0];
   a252=(a095*a205);
   a096=(a096*a117);
   a119=(a119+a096);
-  a096=arg[8]? arg[8][1] : 0;
+  a096=hg_arg8[1];
   a190=(a119*a096);
   a252=(a252-a190);
   a190=(a166+a252);
@@ -6690,8 +6740,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a328=(a328-a124);
   a133=(a133-a328);
   a133=(a133/a280);
-  a328=arg[7]? arg[7][2] : 0;
-  a124=arg[8]? arg[8][2] : 0;
+  a328=hg_arg7[2];
+  a124=hg_arg8[2];
   a330=(a328+a124);
   a331=(a282*a273);
   a332=(a284*a097);
@@ -6710,18 +6760,18 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a330=(a330-a248);
   a248=(a133*a330);
   a289=(a289+a248);
-  a248=arg[7]? arg[7][3] : 0;
+  a248=hg_arg7[3];
   a333=(a009*a248);
-  a334=arg[7]? arg[7][4] : 0;
+  a334=hg_arg7[4];
   a004=(a004*a334);
   a333=(a333-a004);
   a004=(a013*a328);
   a335=(a020*a202);
   a004=(a004-a335);
   a333=(a333+a004);
-  a004=arg[8]? arg[8][3] : 0;
+  a004=hg_arg8[3];
   a335=(a095*a004);
-  a336=arg[8]? arg[8][4] : 0;
+  a336=hg_arg8[4];
   a337=(a119*a336);
   a335=(a335-a337);
   a337=(a099*a124);
@@ -6835,12 +6885,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a248=(a248-a185);
   a185=(a303*a248);
   a289=(a289+a185);
-  a185=arg[7]? arg[7][5] : 0;
+  a185=hg_arg7[5];
   a043=(a043*a202);
   a013=(a013*a166);
   a043=(a043-a013);
   a185=(a185+a043);
-  a043=arg[8]? arg[8][5] : 0;
+  a043=hg_arg8[5];
   a205=(a111*a205);
   a252=(a099*a252);
   a205=(a205-a252);
@@ -7147,12 +7197,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a293=(a293*a040);
   a085=(a085+a293);
   a008=(a008-a085);
-  a085=arg[1]? arg[1][5] : 0;
+  a085=hg_arg1[5];
   a293=(a002*a085);
   a294=(a093*a293);
   a293=(a094*a293);
   a003=(a013*a293);
-  a310=arg[1]? arg[1][6] : 0;
+  a310=hg_arg1[6];
   a262=(a085+a310);
   a319=(a277*a262);
   a003=(a003+a319);
@@ -7189,7 +7239,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a117*a293);
   a213=(a022*a280);
   a189=(a189-a213);
-  a213=arg[1]? arg[1][8] : 0;
+  a213=hg_arg1[8];
   a326=(a277*a213);
   a189=(a189+a326);
   a326=(a320*a189);
@@ -7251,10 +7301,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a089=(a089*a321);
   a277=(a277+a089);
   a122=(a321*a122);
-  a089=arg[1]? arg[1][7] : 0;
+  a089=hg_arg1[7];
   a091=(a089*a118);
   a122=(a122+a091);
-  a091=arg[1]? arg[1][9] : 0;
+  a091=hg_arg1[9];
   a122=(a122*a091);
   a277=(a277-a122);
   a130=(a130*a277);
@@ -7370,7 +7420,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145-a285);
   a154=(a145*a283);
   a063=(a063+a154);
-  a154=arg[5]? arg[5][0] : 0;
+  a154=hg_arg5[0];
   a004=(a004*a289);
   a198=(a198*a161);
   a004=(a004+a198);
@@ -8676,7 +8726,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a113=(a113+a153);
   a073=(a073-a113);
   a073=(a073/a044);
-  a113=arg[9]? arg[9][0] : 0;
+  a113=hg_arg9[0];
   a153=(a233*a008);
   a060=(a150*a112);
   a153=(a153+a060);
@@ -8779,7 +8829,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a071+a167);
   a053=(a053*a113);
   a071=(a071-a053);
-  if (res[0]!=0) res[0][0]=a071;
+  if (hg_res0) hg_res0[0]=a071;
   a123=(a123*a008);
   a270=(a270*a112);
   a123=(a123+a270);
@@ -8791,7 +8841,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123+a048);
   a055=(a055*a113);
   a123=(a123-a055);
-  if (res[0]!=0) res[0][1]=a123;
+  if (hg_res0) hg_res0[1]=a123;
   a276=(a276*a008);
   a121=(a121*a112);
   a276=(a276+a121);
@@ -8804,7 +8854,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a276=(a276+a082);
   a067=(a067*a113);
   a276=(a276+a067);
-  if (res[0]!=0) res[0][2]=a276;
+  if (hg_res0) hg_res0[2]=a276;
   a128=(a128*a008);
   a318=(a318*a112);
   a128=(a128+a318);
@@ -8816,8 +8866,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a128=(a128+a084);
   a072=(a072*a113);
   a128=(a128+a072);
-  if (res[0]!=0) res[0][3]=a128;
-  if (res[0]!=0) res[0][4]=a015;
+  if (hg_res0) hg_res0[3]=a128;
+  if (hg_res0) hg_res0[4]=a015;
   a007=(a007*a008);
   a319=(a319*a112);
   a007=(a007+a319);
@@ -8829,7 +8879,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=(a007+a083);
   a103=(a103*a113);
   a007=(a007+a103);
-  if (res[0]!=0) res[0][5]=a007;
+  if (hg_res0) hg_res0[5]=a007;
   a338=(a338*a008);
   a054=(a054*a112);
   a338=(a338+a054);
@@ -8841,7 +8891,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a338=(a338+a267);
   a105=(a105*a113);
   a338=(a338+a105);
-  if (res[0]!=0) res[0][6]=a338;
+  if (hg_res0) hg_res0[6]=a338;
   a002=(a002*a008);
   a266=(a266*a112);
   a002=(a002+a266);
@@ -8854,7 +8904,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002+a268);
   a036=(a036*a113);
   a002=(a002-a036);
-  if (res[0]!=0) res[0][7]=a002;
+  if (hg_res0) hg_res0[7]=a002;
   a051=(a051*a008);
   a274=(a274*a112);
   a051=(a051+a274);
@@ -8866,84 +8916,84 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a051=(a051+a127);
   a037=(a037*a113);
   a051=(a051-a037);
-  if (res[0]!=0) res[0][8]=a051;
-  if (res[0]!=0) res[0][9]=a015;
-  if (res[1]!=0) res[1][0]=a071;
-  if (res[1]!=0) res[1][1]=a123;
-  if (res[1]!=0) res[1][2]=a276;
-  if (res[1]!=0) res[1][3]=a128;
-  if (res[1]!=0) res[1][4]=a015;
-  if (res[1]!=0) res[1][5]=a007;
-  if (res[1]!=0) res[1][6]=a338;
-  if (res[1]!=0) res[1][7]=a002;
-  if (res[1]!=0) res[1][8]=a051;
-  if (res[1]!=0) res[1][9]=a015;
+  if (hg_res0) hg_res0[8]=a051;
+  if (hg_res0) hg_res0[9]=a015;
+  if (hg_res1) hg_res1[0]=a071;
+  if (hg_res1) hg_res1[1]=a123;
+  if (hg_res1) hg_res1[2]=a276;
+  if (hg_res1) hg_res1[3]=a128;
+  if (hg_res1) hg_res1[4]=a015;
+  if (hg_res1) hg_res1[5]=a007;
+  if (hg_res1) hg_res1[6]=a338;
+  if (hg_res1) hg_res1[7]=a002;
+  if (hg_res1) hg_res1[8]=a051;
+  if (hg_res1) hg_res1[9]=a015;
   a051=9.4349724999999992e+01;
   a051=(a051*a138);
   a051=(-a051);
-  if (res[2]!=0) res[2][0]=a051;
+  if (hg_res2) hg_res2[0]=a051;
   a051=1.4363200000000003e+01;
   a051=(a051*a139);
   a051=(-a051);
-  if (res[2]!=0) res[2][1]=a051;
+  if (hg_res2) hg_res2[1]=a051;
   a051=2.5015500000000003e+01;
   a139=56.;
   a139=(a139*a058);
   a139=(a051-a139);
-  if (res[2]!=0) res[2][2]=a139;
+  if (hg_res2) hg_res2[2]=a139;
   a139=7.1725000000000017e-01;
   a139=(a139*a005);
   a139=(-a139);
-  if (res[2]!=0) res[2][3]=a139;
+  if (hg_res2) hg_res2[3]=a139;
   a139=7.0025000000000004e-01;
   a139=(a139*a140);
   a139=(-a139);
-  if (res[2]!=0) res[2][4]=a139;
+  if (hg_res2) hg_res2[4]=a139;
   a139=8.7249474999999990e+01;
   a139=(a139*a085);
   a139=(-a139);
-  if (res[2]!=0) res[2][5]=a139;
+  if (hg_res2) hg_res2[5]=a139;
   a139=1.2256699999999995e+01;
   a139=(a139*a310);
   a139=(-a139);
-  if (res[2]!=0) res[2][6]=a139;
+  if (hg_res2) hg_res2[6]=a139;
   a139=46.;
   a139=(a139*a089);
   a051=(a051-a139);
-  if (res[2]!=0) res[2][7]=a051;
+  if (hg_res2) hg_res2[7]=a051;
   a051=1.6999999999999998e-02;
   a051=(a051*a213);
   a051=(-a051);
-  if (res[2]!=0) res[2][8]=a051;
-  if (res[2]!=0) res[2][9]=a015;
-  if (res[3]!=0) res[3][0]=a143;
-  if (res[3]!=0) res[3][1]=a063;
-  if (res[3]!=0) res[3][2]=a265;
-  if (res[3]!=0) res[3][3]=a158;
-  if (res[3]!=0) res[3][4]=a188;
-  if (res[3]!=0) res[3][5]=a246;
-  if (res[4]!=0) res[4][0]=a154;
-  if (res[4]!=0) res[4][1]=a296;
-  if (res[5]!=0) res[5][0]=a252;
-  if (res[5]!=0) res[5][1]=a289;
-  if (res[6]!=0) res[6][0]=a141;
-  if (res[6]!=0) res[6][1]=a057;
-  if (res[6]!=0) res[6][2]=a069;
-  if (res[6]!=0) res[6][3]=a282;
-  if (res[6]!=0) res[6][4]=a284;
-  if (res[6]!=0) res[6][5]=a287;
-  if (res[7]!=0) res[7][0]=a290;
-  if (res[7]!=0) res[7][1]=a194;
-  if (res[7]!=0) res[7][2]=a292;
-  if (res[7]!=0) res[7][3]=a329;
-  if (res[7]!=0) res[7][4]=a278;
-  if (res[7]!=0) res[7][5]=a203;
-  if (res[8]!=0) res[8][0]=a135;
-  if (res[8]!=0) res[8][1]=a052;
-  if (res[8]!=0) res[8][2]=a102;
-  if (res[8]!=0) res[8][3]=a264;
-  if (res[8]!=0) res[8][4]=a281;
-  if (res[8]!=0) res[8][5]=a283;
+  if (hg_res2) hg_res2[8]=a051;
+  if (hg_res2) hg_res2[9]=a015;
+  if (hg_res3) hg_res3[0]=a143;
+  if (hg_res3) hg_res3[1]=a063;
+  if (hg_res3) hg_res3[2]=a265;
+  if (hg_res3) hg_res3[3]=a158;
+  if (hg_res3) hg_res3[4]=a188;
+  if (hg_res3) hg_res3[5]=a246;
+  if (hg_res4) hg_res4[0]=a154;
+  if (hg_res4) hg_res4[1]=a296;
+  if (hg_res5) hg_res5[0]=a252;
+  if (hg_res5) hg_res5[1]=a289;
+  if (hg_res6) hg_res6[0]=a141;
+  if (hg_res6) hg_res6[1]=a057;
+  if (hg_res6) hg_res6[2]=a069;
+  if (hg_res6) hg_res6[3]=a282;
+  if (hg_res6) hg_res6[4]=a284;
+  if (hg_res6) hg_res6[5]=a287;
+  if (hg_res7) hg_res7[0]=a290;
+  if (hg_res7) hg_res7[1]=a194;
+  if (hg_res7) hg_res7[2]=a292;
+  if (hg_res7) hg_res7[3]=a329;
+  if (hg_res7) hg_res7[4]=a278;
+  if (hg_res7) hg_res7[5]=a203;
+  if (hg_res8) hg_res8[0]=a135;
+  if (hg_res8) hg_res8[1]=a052;
+  if (hg_res8) hg_res8[2]=a102;
+  if (hg_res8) hg_res8[3]=a264;
+  if (hg_res8) hg_res8[4]=a281;
+  if (hg_res8) hg_res8[5]=a283;
   a137=(a137*a289);
   a137=(a141*a137);
   a136=(a136*a252);
@@ -8971,7 +9021,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a295=(a295+a279);
   a295=(a287*a295);
   a137=(a137+a295);
-  if (res[9]!=0) res[9][0]=a137;
+  if (hg_res9) hg_res9[0]=a137;
   a141=(a141*a190);
   a057=(a057*a096);
   a141=(a141+a057);
@@ -8983,7 +9033,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a141=(a141+a284);
   a287=(a287*a185);
   a141=(a141+a287);
-  if (res[10]!=0) res[10][0]=a141;
+  if (hg_res10) hg_res10[0]=a141;
   a141=(a021*a010);
   a182=(a182-a141);
   a111=(a111-a182);
@@ -9005,7 +9055,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=casadi_fabs(a118);
   a095=casadi_fmax(a095,a118);
   a095=casadi_fmax(a095,a015);
-  a015=arg[0]? arg[0][9] : 0;
+  a015=hg_arg0[9];
   a118=cos(a015);
   a027=(a119*a118);
   a010=(a010-a027);
@@ -9031,7 +9081,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=casadi_fabs(a118);
   a095=casadi_fmax(a095,a118);
   a111=casadi_fmax(a111,a095);
-  if (res[11]!=0) res[11][0]=a111;
+  if (hg_res11) hg_res11[0]=a111;
   a111=casadi_fabs(a016);
   a095=casadi_fabs(a056);
   a111=casadi_fmax(a111,a095);
@@ -9181,7 +9231,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=(a060/a043);
   a109=casadi_fmin(a109,a060);
   a095=casadi_fmin(a095,a109);
-  if (res[12]!=0) res[12][0]=a095;
+  if (hg_res12) hg_res12[0]=a095;
   return 0;
 }
 
@@ -9301,56 +9351,58 @@ CASADI_SYMBOL_EXPORT int scara_rod_workcell_control_work_bytes(casadi_int *sz_ar
 
 /* scara_rod_workcell_control_safe:(q[10],q_dot[10])->(tau_safe[10]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2;
   a0=9.4349724999999992e+01;
-  a1=arg[1]? arg[1][0] : 0;
+  a1=hg_arg1[0];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][0]=a0;
+  if (hg_res0) hg_res0[0]=a0;
   a0=1.4363200000000003e+01;
-  a1=arg[1]? arg[1][1] : 0;
+  a1=hg_arg1[1];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][1]=a0;
+  if (hg_res0) hg_res0[1]=a0;
   a0=2.5015500000000003e+01;
   a1=56.;
-  a2=arg[1]? arg[1][2] : 0;
+  a2=hg_arg1[2];
   a1=(a1*a2);
   a1=(a0-a1);
-  if (res[0]!=0) res[0][2]=a1;
+  if (hg_res0) hg_res0[2]=a1;
   a1=7.1725000000000017e-01;
-  a2=arg[1]? arg[1][3] : 0;
+  a2=hg_arg1[3];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][3]=a1;
+  if (hg_res0) hg_res0[3]=a1;
   a1=7.0025000000000004e-01;
-  a2=arg[1]? arg[1][4] : 0;
+  a2=hg_arg1[4];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][4]=a1;
+  if (hg_res0) hg_res0[4]=a1;
   a1=8.7249474999999990e+01;
-  a2=arg[1]? arg[1][5] : 0;
+  a2=hg_arg1[5];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][5]=a1;
+  if (hg_res0) hg_res0[5]=a1;
   a1=1.2256699999999995e+01;
-  a2=arg[1]? arg[1][6] : 0;
+  a2=hg_arg1[6];
   a1=(a1*a2);
   a1=(-a1);
-  if (res[0]!=0) res[0][6]=a1;
+  if (hg_res0) hg_res0[6]=a1;
   a1=46.;
-  a2=arg[1]? arg[1][7] : 0;
+  a2=hg_arg1[7];
   a1=(a1*a2);
   a0=(a0-a1);
-  if (res[0]!=0) res[0][7]=a0;
+  if (hg_res0) hg_res0[7]=a0;
   a0=1.6999999999999998e-02;
-  a1=arg[1]? arg[1][8] : 0;
+  a1=hg_arg1[8];
   a0=(a0*a1);
   a0=(-a0);
-  if (res[0]!=0) res[0][8]=a0;
+  if (hg_res0) hg_res0[8]=a0;
   a0=0.;
-  if (res[0]!=0) res[0][9]=a0;
+  if (hg_res0) hg_res0[9]=a0;
   return 0;
 }
 
@@ -9435,6 +9487,9 @@ CASADI_SYMBOL_EXPORT int scara_rod_workcell_control_safe_work_bytes(casadi_int *
 
 #include "scara_rod.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -9481,22 +9536,67 @@ CASADI_SYMBOL_EXPORT int scara_rod_workcell_control_safe_work_bytes(casadi_int *
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int scara_rod_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t scara_rod_bits;
+#else
+typedef uint64_t scara_rod_bits;
+#endif
+typedef char scara_rod_bits_match[sizeof(scara_rod_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int scara_rod_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below SCARA_ROD_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int scara_rod_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < SCARA_ROD_TINY_INPUT;
-  return any;
+/* One entry of scara_rod_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void scara_rod_scan1(const unsigned char* b, scara_rod_bits* hi, scara_rod_bits* lo) {
+  scara_rod_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (scara_rod_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (scara_rod_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for scara_rod_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   SCARA_ROD_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < SCARA_ROD_TINY_INPUT, on the bits (docs/performance.md). */
+static int scara_rod_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = SCARA_ROD_TINY_INPUT;
+  scara_rod_bits m_inf, m_tiny, hi = 0, lo = (scara_rod_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (scara_rod_bits)(m_inf << 1);
+  m_tiny = (scara_rod_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    scara_rod_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    scara_rod_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    scara_rod_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    scara_rod_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) scara_rod_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (scara_rod_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below SCARA_ROD_TINY_INPUT in magnitude set to 0. */
@@ -9593,12 +9693,18 @@ static void scara_rod_workcell_model_zero(scara_rod_workcell_model_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char scara_rod_workcell_model_in_dense[sizeof(scara_rod_workcell_model_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char scara_rod_workcell_model_out_dense[sizeof(scara_rod_workcell_model_out) == 155 * sizeof(casadi_real) ? 1 : -1];
+
 int scara_rod_workcell_model_eval(const scara_rod_workcell_model_in* in, scara_rod_workcell_model_out* out, scara_rod_workcell_model_workspace* work) {
+  int scan;
   int status = SCARA_ROD_STATUS_OK;
   if (!out) return SCARA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_NULL_POINTER; }
-  if (!scara_rod_finite(in->q, 10) || !scara_rod_finite(in->q_dot, 10)) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_NONFINITE_INPUT; }
-  if (scara_rod_tiny(in->q, 10) || scara_rod_tiny(in->q_dot, 10)) {  /* read as 0 */
+  scan = scara_rod_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     scara_rod_flush(work->flushed.q, 10);
     scara_rod_flush(work->flushed.q_dot, 10);
@@ -9619,7 +9725,7 @@ int scara_rod_workcell_model_eval(const scara_rod_workcell_model_in* in, scara_r
   work->res[10] = out->pivot_ratio;
   if (scara_rod_workcell_model(work->arg, work->res, work->iw, work->w, 0)) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!scara_rod_finite(out->Lambda_0, 36) || !scara_rod_finite(out->Lambda_0o, 36) || !scara_rod_finite(out->mu_p, 6) || !scara_rod_finite(out->B_left, 24) || !scara_rod_finite(out->B_right, 24) || !scara_rod_finite(out->N_c, 12) || !scara_rod_finite(out->N_b, 6) || !scara_rod_finite(out->d, 3) || !scara_rod_finite(out->theta, 6) || !scara_rod_finite(out->loop_residual, 1) || !scara_rod_finite(out->pivot_ratio, 1)) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_NONFINITE_OUTPUT; }
+  if (!scara_rod_finite(out, 155)) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
   if (!(out->loop_residual[0] <= 0.001) && status < SCARA_ROD_STATUS_OFF_MODEL) status = SCARA_ROD_STATUS_OFF_MODEL;
@@ -9692,12 +9798,18 @@ static int scara_rod_workcell_distribute_refuse(const scara_rod_workcell_distrib
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char scara_rod_workcell_distribute_in_dense[sizeof(scara_rod_workcell_distribute_in) == 27 * sizeof(casadi_real) ? 1 : -1];
+typedef char scara_rod_workcell_distribute_out_dense[sizeof(scara_rod_workcell_distribute_out) == 32 * sizeof(casadi_real) ? 1 : -1];
+
 int scara_rod_workcell_distribute_eval(const scara_rod_workcell_distribute_in* in, scara_rod_workcell_distribute_out* out, scara_rod_workcell_distribute_workspace* work) {
+  int scan;
   int status = SCARA_ROD_STATUS_OK;
   if (!out) return SCARA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { scara_rod_workcell_distribute_zero(out); return SCARA_ROD_STATUS_NULL_POINTER; }
-  if (!scara_rod_finite(in->q, 10) || !scara_rod_finite(in->q_dot, 10) || !scara_rod_finite(in->f, 6) || !scara_rod_finite(in->squeeze, 1)) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_INPUT);
-  if (scara_rod_tiny(in->q, 10) || scara_rod_tiny(in->q_dot, 10) || scara_rod_tiny(in->f, 6) || scara_rod_tiny(in->squeeze, 1)) {  /* read as 0 */
+  scan = scara_rod_scan(in, 27);  /* every input, one pass */
+  if (scan < 0) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     scara_rod_flush(work->flushed.q, 10);
     scara_rod_flush(work->flushed.q_dot, 10);
@@ -9716,7 +9828,7 @@ int scara_rod_workcell_distribute_eval(const scara_rod_workcell_distribute_in* i
   work->res[4] = out->pivot_ratio;
   if (scara_rod_workcell_distribute(work->arg, work->res, work->iw, work->w, 0)) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!scara_rod_finite(out->tau, 10) || !scara_rod_finite(out->tau_unsaturated, 10) || !scara_rod_finite(out->tau_safe, 10) || !scara_rod_finite(out->loop_residual, 1) || !scara_rod_finite(out->pivot_ratio, 1)) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_OUTPUT);
+  if (!scara_rod_finite(out, 32)) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
   if (!(out->loop_residual[0] <= 0.001) && status < SCARA_ROD_STATUS_OFF_MODEL) status = SCARA_ROD_STATUS_OFF_MODEL;
@@ -9810,12 +9922,18 @@ static int scara_rod_workcell_control_refuse(const scara_rod_workcell_control_in
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char scara_rod_workcell_control_in_dense[sizeof(scara_rod_workcell_control_in) == 49 * sizeof(casadi_real) ? 1 : -1];
+typedef char scara_rod_workcell_control_out_dense[sizeof(scara_rod_workcell_control_out) == 62 * sizeof(casadi_real) ? 1 : -1];
+
 int scara_rod_workcell_control_eval(const scara_rod_workcell_control_in* in, scara_rod_workcell_control_out* out, scara_rod_workcell_control_workspace* work) {
+  int scan;
   int status = SCARA_ROD_STATUS_OK;
   if (!out) return SCARA_ROD_STATUS_NULL_POINTER;
   if (!in || !work) { scara_rod_workcell_control_zero(out); return SCARA_ROD_STATUS_NULL_POINTER; }
-  if (!scara_rod_finite(in->q, 10) || !scara_rod_finite(in->q_dot, 10) || !scara_rod_finite(in->theta_ref, 6) || !scara_rod_finite(in->theta_dot_ref, 6) || !scara_rod_finite(in->k_v, 1) || !scara_rod_finite(in->alpha_d, 2) || !scara_rod_finite(in->k_f, 1) || !scara_rod_finite(in->f_sensor_left, 6) || !scara_rod_finite(in->f_sensor_right, 6) || !scara_rod_finite(in->squeeze, 1)) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_INPUT);
-  if (scara_rod_tiny(in->q, 10) || scara_rod_tiny(in->q_dot, 10) || scara_rod_tiny(in->theta_ref, 6) || scara_rod_tiny(in->theta_dot_ref, 6) || scara_rod_tiny(in->k_v, 1) || scara_rod_tiny(in->alpha_d, 2) || scara_rod_tiny(in->k_f, 1) || scara_rod_tiny(in->f_sensor_left, 6) || scara_rod_tiny(in->f_sensor_right, 6) || scara_rod_tiny(in->squeeze, 1)) {  /* read as 0 */
+  scan = scara_rod_scan(in, 49);  /* every input, one pass */
+  if (scan < 0) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     scara_rod_flush(work->flushed.q, 10);
     scara_rod_flush(work->flushed.q_dot, 10);
@@ -9856,7 +9974,7 @@ int scara_rod_workcell_control_eval(const scara_rod_workcell_control_in* in, sca
   work->res[12] = out->pivot_ratio;
   if (scara_rod_workcell_control(work->arg, work->res, work->iw, work->w, 0)) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!scara_rod_finite(out->tau, 10) || !scara_rod_finite(out->tau_unsaturated, 10) || !scara_rod_finite(out->tau_safe, 10) || !scara_rod_finite(out->f, 6) || !scara_rod_finite(out->alpha_cmd, 2) || !scara_rod_finite(out->alpha_meas, 2) || !scara_rod_finite(out->theta, 6) || !scara_rod_finite(out->theta_dot_0, 6) || !scara_rod_finite(out->theta_dot_comm, 6) || !scara_rod_finite(out->power_projected, 1) || !scara_rod_finite(out->power_total, 1) || !scara_rod_finite(out->loop_residual, 1) || !scara_rod_finite(out->pivot_ratio, 1)) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_OUTPUT);
+  if (!scara_rod_finite(out, 62)) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
   if (!(out->loop_residual[0] <= 0.001) && status < SCARA_ROD_STATUS_OFF_MODEL) status = SCARA_ROD_STATUS_OFF_MODEL;

@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   scara_rod_workcell_model_eval            <= 1840 bytes
- *   scara_rod_workcell_distribute_eval       <= 1360 bytes
- *   scara_rod_workcell_control_eval          <= 2880 bytes
+ *   scara_rod_workcell_model_eval            <= 1808 bytes
+ *   scara_rod_workcell_distribute_eval       <= 1376 bytes
+ *   scara_rod_workcell_control_eval          <= 2848 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see SCARA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -159,7 +159,7 @@ int scara_rod_q_from_angles(const casadi_real* angles, casadi_real* q);
 int scara_rod_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== scara_rod_workcell_model(q, q_dot) -> (Lambda_0, Lambda_0o, mu_p, B_left, B_right, N_c, N_b, d, theta, loop_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.dual_arm. Stack: <= 1840 bytes.
+ * Derived in hybridgen.derive.dual_arm. Stack: <= 1808 bytes.
  *
  * Inputs:
  *   q[10] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -255,7 +255,7 @@ int scara_rod_workcell_model_eval_batch(long n, const scara_rod_workcell_model_i
 size_t scara_rod_workcell_model_sizeof(int which);
 
 /* ==== scara_rod_workcell_distribute(q, q_dot, f, squeeze) -> (tau, tau_unsaturated, tau_safe, loop_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.dual_arm. Stack: <= 1360 bytes.
+ * Derived in hybridgen.derive.dual_arm. Stack: <= 1376 bytes.
  *
  * Inputs:
  *   q[10] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -328,7 +328,7 @@ int scara_rod_workcell_distribute_eval_batch(long n, const scara_rod_workcell_di
 size_t scara_rod_workcell_distribute_sizeof(int which);
 
 /* ==== scara_rod_workcell_control(q, q_dot, theta_ref, theta_dot_ref, k_v, alpha_d, k_f, f_sensor_left, f_sensor_right, squeeze) -> (tau, tau_unsaturated, tau_safe, f, alpha_cmd, alpha_meas, theta, theta_dot_0, theta_dot_comm, power_projected, power_total, loop_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.dual_arm. Stack: <= 2880 bytes.
+ * Derived in hybridgen.derive.dual_arm. Stack: <= 2848 bytes.
  *
  * Inputs:
  *   q[10] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -147,7 +147,18 @@ static const casadi_int casadi_s4[3] = {6, 2, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
 /* ur5_cone_groove_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -163,23 +174,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -195,7 +206,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -338,7 +349,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -383,7 +394,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -397,7 +408,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -421,7 +432,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -435,7 +446,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -448,8 +459,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -464,44 +475,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -518,7 +529,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -579,7 +590,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -644,7 +655,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -654,7 +665,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -999,7 +1010,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1035,11 +1046,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1142,7 +1153,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1155,12 +1166,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1183,7 +1194,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1204,7 +1215,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1222,8 +1233,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1233,7 +1244,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1242,25 +1253,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1275,7 +1286,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1289,7 +1300,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1299,97 +1310,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1463,19 +1474,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1485,19 +1496,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1587,6 +1598,14 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_dynamics_work_bytes(casadi_int *sz_arg,
 
 /* ur5_cone_groove_contact:(q[6],q_dot[6],v_e[6])->(N[6x4],T[6x2],T_dot_beta[6],theta[6],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1595,32 +1614,32 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
+  if (hg_res0) hg_res0[0]=a00;
   a01=1.;
-  if (res[0]!=0) res[0][1]=a01;
-  if (res[0]!=0) res[0][2]=a00;
-  if (res[0]!=0) res[0][3]=a00;
-  if (res[0]!=0) res[0][4]=a00;
-  if (res[0]!=0) res[0][5]=a00;
+  if (hg_res0) hg_res0[1]=a01;
+  if (hg_res0) hg_res0[2]=a00;
+  if (hg_res0) hg_res0[3]=a00;
+  if (hg_res0) hg_res0[4]=a00;
+  if (hg_res0) hg_res0[5]=a00;
   a02=-2.8734788556634538e-01;
-  if (res[0]!=0) res[0][6]=a02;
-  if (res[0]!=0) res[0][7]=a00;
+  if (hg_res0) hg_res0[6]=a02;
+  if (hg_res0) hg_res0[7]=a00;
   a03=9.5782628522115132e-01;
-  if (res[0]!=0) res[0][8]=a03;
-  if (res[0]!=0) res[0][9]=a00;
-  if (res[0]!=0) res[0][10]=a00;
-  if (res[0]!=0) res[0][11]=a00;
-  if (res[0]!=0) res[0][12]=a00;
-  if (res[0]!=0) res[0][13]=a01;
-  if (res[0]!=0) res[0][14]=a00;
+  if (hg_res0) hg_res0[8]=a03;
+  if (hg_res0) hg_res0[9]=a00;
+  if (hg_res0) hg_res0[10]=a00;
+  if (hg_res0) hg_res0[11]=a00;
+  if (hg_res0) hg_res0[12]=a00;
+  if (hg_res0) hg_res0[13]=a01;
+  if (hg_res0) hg_res0[14]=a00;
   a04=1.0000000000000001e-01;
-  a05=arg[0]? arg[0][1] : 0;
+  a05=hg_arg0[1];
   a06=cos(a05);
   a07=4.8966386501092529e-12;
   a05=sin(a05);
   a08=(a07*a05);
   a09=(a06+a08);
-  a10=arg[0]? arg[0][2] : 0;
+  a10=hg_arg0[2];
   a11=cos(a10);
   a12=(a09*a11);
   a13=(a07*a06);
@@ -1628,7 +1647,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=sin(a10);
   a14=(a13*a10);
   a12=(a12+a14);
-  a14=arg[0]? arg[0][3] : 0;
+  a14=hg_arg0[3];
   a15=cos(a14);
   a16=(a07*a15);
   a14=sin(a14);
@@ -1641,14 +1660,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a20=(a15+a19);
   a21=(a18*a20);
   a17=(a17+a21);
-  a21=arg[0]? arg[0][4] : 0;
+  a21=hg_arg0[4];
   a22=sin(a21);
   a23=(a17*a22);
   a24=(a18*a16);
   a19=(a19+a15);
   a25=(a12*a19);
   a24=(a24-a25);
-  a25=arg[0]? arg[0][5] : 0;
+  a25=hg_arg0[5];
   a26=cos(a25);
   a27=(a24*a26);
   a21=cos(a21);
@@ -1660,9 +1679,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a23+a27);
   a29=(a04*a27);
   a30=(-a29);
-  if (res[0]!=0) res[0][15]=a30;
-  if (res[0]!=0) res[0][16]=a00;
-  a30=arg[0]? arg[0][0] : 0;
+  if (hg_res0) hg_res0[15]=a30;
+  if (hg_res0) hg_res0[16]=a00;
+  a30=hg_arg0[0];
   a31=cos(a30);
   a32=(a31*a13);
   a33=(a32*a11);
@@ -1692,10 +1711,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a40=(a40+a41);
   a38=(a38-a40);
   a41=(a04*a38);
-  if (res[0]!=0) res[0][17]=a41;
-  if (res[0]!=0) res[0][18]=a02;
-  if (res[0]!=0) res[0][19]=a00;
-  if (res[0]!=0) res[0][20]=a03;
+  if (hg_res0) hg_res0[17]=a41;
+  if (hg_res0) hg_res0[18]=a02;
+  if (hg_res0) hg_res0[19]=a00;
+  if (hg_res0) hg_res0[20]=a03;
   a03=9.5782628522115137e-02;
   a02=(a31*a21);
   a42=(a30*a13);
@@ -1723,15 +1742,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a48=(a07*a48);
   a48=(a02+a48);
   a50=(a03*a48);
-  if (res[0]!=0) res[0][21]=a50;
+  if (hg_res0) hg_res0[21]=a50;
   a51=-2.8734788556634541e-02;
   a27=(a51*a27);
   a38=(a03*a38);
   a27=(a27-a38);
-  if (res[0]!=0) res[0][22]=a27;
+  if (hg_res0) hg_res0[22]=a27;
   a48=(a51*a48);
   a38=(-a48);
-  if (res[0]!=0) res[0][23]=a38;
+  if (hg_res0) hg_res0[23]=a38;
   a38=9.5782628522115143e-01;
   a52=casadi_sq(a29);
   a53=casadi_sq(a41);
@@ -1785,23 +1804,23 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=(a65*a54);
   a66=(a38*a65);
   a66=(-a66);
-  if (res[1]!=0) res[1][0]=a66;
-  if (res[1]!=0) res[1][1]=a00;
+  if (hg_res1) hg_res1[0]=a66;
+  if (hg_res1) hg_res1[1]=a00;
   a66=7.1265211443365462e-01;
   a67=(a66*a65);
   a67=(a67-a65);
-  if (res[1]!=0) res[1][2]=a67;
+  if (hg_res1) hg_res1[2]=a67;
   a67=(a29*a60);
   a67=(a67*a54);
   a67=(a67-a61);
-  if (res[1]!=0) res[1][3]=a67;
+  if (hg_res1) hg_res1[3]=a67;
   a67=(a62*a58);
   a67=(a01-a67);
-  if (res[1]!=0) res[1][4]=a67;
+  if (hg_res1) hg_res1[4]=a67;
   a60=(a41*a60);
   a60=(a60*a54);
   a64=(a64-a60);
-  if (res[1]!=0) res[1][5]=a64;
+  if (hg_res1) hg_res1[5]=a64;
   a63=(a63*a58);
   a63=(a01-a63);
   a64=(a41*a63);
@@ -1813,29 +1832,29 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=(a55*a54);
   a38=(a38*a55);
   a38=(-a38);
-  if (res[1]!=0) res[1][6]=a38;
-  if (res[1]!=0) res[1][7]=a00;
+  if (hg_res1) hg_res1[6]=a38;
+  if (hg_res1) hg_res1[7]=a00;
   a66=(a66*a55);
   a66=(a66-a55);
-  if (res[1]!=0) res[1][8]=a66;
+  if (hg_res1) hg_res1[8]=a66;
   a66=(a29*a64);
   a66=(a66*a54);
   a57=(a57+a66);
-  if (res[1]!=0) res[1][9]=a57;
+  if (hg_res1) hg_res1[9]=a57;
   a56=(a27*a56);
   a56=(a56*a58);
-  if (res[1]!=0) res[1][10]=a56;
+  if (hg_res1) hg_res1[10]=a56;
   a64=(a41*a64);
   a64=(a64*a54);
   a63=(a63-a64);
-  if (res[1]!=0) res[1][11]=a63;
-  if (res[2]!=0) res[2][0]=a00;
-  if (res[2]!=0) res[2][1]=a00;
-  if (res[2]!=0) res[2][2]=a00;
-  a00=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[11]=a63;
+  if (hg_res2) hg_res2[0]=a00;
+  if (hg_res2) hg_res2[1]=a00;
+  if (hg_res2) hg_res2[2]=a00;
+  a00=hg_arg1[0];
   a63=(a31*a00);
   a64=(a13*a63);
-  a54=arg[1]? arg[1][1] : 0;
+  a54=hg_arg1[1];
   a05=(a05*a54);
   a56=(a07*a05);
   a06=(a06*a54);
@@ -1843,7 +1862,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a58=(a30*a56);
   a64=(a64-a58);
   a58=(a11*a64);
-  a57=arg[1]? arg[1][2] : 0;
+  a57=hg_arg1[2];
   a66=(a10*a57);
   a55=(a42*a66);
   a58=(a58-a55);
@@ -1858,7 +1877,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05+a60);
   a58=(a58-a05);
   a05=(a16*a58);
-  a60=arg[1]? arg[1][3] : 0;
+  a60=hg_arg1[3];
   a14=(a14*a60);
   a67=(a07*a14);
   a15=(a15*a60);
@@ -1879,7 +1898,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=(a55+a14);
   a05=(a05-a55);
   a55=(a21*a05);
-  a14=arg[1]? arg[1][4] : 0;
+  a14=hg_arg1[4];
   a42=(a22*a14);
   a61=(a45*a42);
   a55=(a55-a61);
@@ -1890,7 +1909,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a65=(a65-a69);
   a55=(a55+a65);
   a55=(a25*a55);
-  a65=arg[1]? arg[1][5] : 0;
+  a65=hg_arg1[5];
   a69=(a26*a65);
   a47=(a47*a69);
   a55=(a55+a47);
@@ -1925,7 +1944,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05-a45);
   a45=(a40*a65);
   a05=(a05-a45);
-  a45=arg[2]? arg[2][3] : 0;
+  a45=hg_arg2[3];
   a05=(a05-a45);
   a58=(a58*a05);
   a45=(a11*a06);
@@ -2040,7 +2059,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03+a35);
   a35=(a02*a65);
   a03=(a03+a35);
-  a35=arg[2]? arg[2][4] : 0;
+  a35=hg_arg2[4];
   a03=(a03-a35);
   a70=(a70*a03);
   a58=(a58+a70);
@@ -2049,7 +2068,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=(a00+a55);
   a70=(a23*a65);
   a55=(a55+a70);
-  a70=arg[2]? arg[2][5] : 0;
+  a70=hg_arg2[5];
   a55=(a55-a70);
   a51=(a51*a55);
   a58=(a58-a51);
@@ -2090,15 +2109,15 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=(a29*a07);
   a50=(a50-a29);
   a50=(-a50);
-  if (res[2]!=0) res[2][3]=a50;
+  if (hg_res2) hg_res2[3]=a50;
   a27=(a27*a58);
   a27=(-a27);
-  if (res[2]!=0) res[2][4]=a27;
+  if (hg_res2) hg_res2[4]=a27;
   a41=(a41*a07);
   a48=(a48*a58);
   a41=(a41-a48);
   a41=(-a41);
-  if (res[2]!=0) res[2][5]=a41;
+  if (hg_res2) hg_res2[5]=a41;
   a41=8.9159000000000002e-02;
   a48=4.2499999999999999e-01;
   a13=(a48*a13);
@@ -2152,9 +2171,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=(a18-a61);
   a18=(a18*a65);
   a70=(a70+a18);
-  a18=arg[2]? arg[2][0] : 0;
+  a18=hg_arg2[0];
   a70=(a70-a18);
-  if (res[3]!=0) res[3][0]=a70;
+  if (hg_res3) hg_res3[0]=a70;
   a48=(a48*a34);
   a21=(a21*a30);
   a48=(a48-a21);
@@ -2190,9 +2209,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a23+a29);
   a23=(a23*a65);
   a00=(a00+a23);
-  a23=arg[2]? arg[2][1] : 0;
+  a23=hg_arg2[1];
   a00=(a00-a23);
-  if (res[3]!=0) res[3][1]=a00;
+  if (hg_res3) hg_res3[1]=a00;
   a39=(a39*a63);
   a49=(a49*a44);
   a39=(a39-a49);
@@ -2223,12 +2242,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a40=(a40+a02);
   a40=(a40*a65);
   a39=(a39-a40);
-  a40=arg[2]? arg[2][2] : 0;
+  a40=hg_arg2[2];
   a39=(a39-a40);
-  if (res[3]!=0) res[3][2]=a39;
-  if (res[3]!=0) res[3][3]=a05;
-  if (res[3]!=0) res[3][4]=a03;
-  if (res[3]!=0) res[3][5]=a55;
+  if (hg_res3) hg_res3[2]=a39;
+  if (hg_res3) hg_res3[3]=a05;
+  if (hg_res3) hg_res3[4]=a03;
+  if (hg_res3) hg_res3[5]=a55;
   a52=casadi_fabs(a52);
   a01=casadi_fmax(a01,a52);
   a47=casadi_fabs(a47);
@@ -2241,7 +2260,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a59=casadi_fmin(a59,a53);
   a62=(a62/a01);
   a59=casadi_fmin(a59,a62);
-  if (res[4]!=0) res[4][0]=a59;
+  if (hg_res4) hg_res4[0]=a59;
   return 0;
 }
 
@@ -2331,6 +2350,27 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_contact_work_bytes(casadi_int *sz_arg, 
 
 /* ur5_cone_groove_decoupled_control:(q[6],q_dot[6],N[6x4],T[6x2],T_dot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_prime_u[6],f_c_u[6],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],f[6],theta_dot_prime_cmd[6],f_c_cmd[6],Lambda_0[6x6],pivot_ratio,orthogonality) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2355,10 +2395,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a240, a241, a242, a243, a244, a245, a246, a247, a248, a249, a250, a251;
   casadi_real a252, a253, a254, a255, a256, a257;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -2376,7 +2416,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a005=(a002*a014);
-  a015=arg[0]? arg[0][2] : 0;
+  a015=hg_arg0[2];
   a016=sin(a015);
   a017=(a005*a016);
   a015=cos(a015);
@@ -2391,7 +2431,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005*a015);
   a008=(a008*a016);
   a005=(a005-a008);
-  a008=arg[0]? arg[0][3] : 0;
+  a008=hg_arg0[3];
   a022=sin(a008);
   a023=(a003*a022);
   a008=cos(a008);
@@ -2408,7 +2448,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a023);
   a017=(a017*a008);
   a005=(a005-a017);
-  a017=arg[0]? arg[0][4] : 0;
+  a017=hg_arg0[4];
   a023=sin(a017);
   a028=(a005*a023);
   a017=cos(a017);
@@ -2416,138 +2456,138 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a029);
   a029=(a027*a028);
   a029=(a022-a029);
-  a030=arg[9]? arg[9][1] : 0;
-  a031=arg[8]? arg[8][1] : 0;
-  a032=arg[2]? arg[2][0] : 0;
+  a030=hg_arg9[1];
+  a031=hg_arg8[1];
+  a032=hg_arg2[0];
   a033=(a031*a032);
-  a034=arg[8]? arg[8][7] : 0;
-  a035=arg[2]? arg[2][1] : 0;
+  a034=hg_arg8[7];
+  a035=hg_arg2[1];
   a036=(a034*a035);
   a033=(a033+a036);
-  a036=arg[8]? arg[8][13] : 0;
-  a037=arg[2]? arg[2][2] : 0;
+  a036=hg_arg8[13];
+  a037=hg_arg2[2];
   a038=(a036*a037);
   a033=(a033+a038);
-  a038=arg[8]? arg[8][19] : 0;
-  a039=arg[2]? arg[2][3] : 0;
+  a038=hg_arg8[19];
+  a039=hg_arg2[3];
   a040=(a038*a039);
   a033=(a033+a040);
-  a040=arg[8]? arg[8][25] : 0;
-  a041=arg[2]? arg[2][4] : 0;
+  a040=hg_arg8[25];
+  a041=hg_arg2[4];
   a042=(a040*a041);
   a033=(a033+a042);
-  a042=arg[8]? arg[8][31] : 0;
-  a043=arg[2]? arg[2][5] : 0;
+  a042=hg_arg8[31];
+  a043=hg_arg2[5];
   a044=(a042*a043);
   a033=(a033+a044);
-  a044=arg[9]? arg[9][0] : 0;
+  a044=hg_arg9[0];
   a045=(a032*a044);
   a046=(a035*a030);
   a045=(a045+a046);
-  a046=arg[9]? arg[9][2] : 0;
+  a046=hg_arg9[2];
   a047=(a037*a046);
   a045=(a045+a047);
-  a047=arg[9]? arg[9][3] : 0;
+  a047=hg_arg9[3];
   a048=(a039*a047);
   a045=(a045+a048);
-  a048=arg[9]? arg[9][4] : 0;
+  a048=hg_arg9[4];
   a049=(a041*a048);
   a045=(a045+a049);
-  a049=arg[9]? arg[9][5] : 0;
+  a049=hg_arg9[5];
   a050=(a043*a049);
   a045=(a045+a050);
-  a050=arg[8]? arg[8][0] : 0;
+  a050=hg_arg8[0];
   a051=(a050*a032);
-  a052=arg[8]? arg[8][6] : 0;
+  a052=hg_arg8[6];
   a053=(a052*a035);
   a051=(a051+a053);
-  a053=arg[8]? arg[8][12] : 0;
+  a053=hg_arg8[12];
   a054=(a053*a037);
   a051=(a051+a054);
-  a054=arg[8]? arg[8][18] : 0;
+  a054=hg_arg8[18];
   a055=(a054*a039);
   a051=(a051+a055);
-  a055=arg[8]? arg[8][24] : 0;
+  a055=hg_arg8[24];
   a056=(a055*a041);
   a051=(a051+a056);
-  a056=arg[8]? arg[8][30] : 0;
+  a056=hg_arg8[30];
   a057=(a056*a043);
   a051=(a051+a057);
   a057=(a032*a051);
   a058=(a035*a033);
   a057=(a057+a058);
-  a058=arg[8]? arg[8][2] : 0;
+  a058=hg_arg8[2];
   a059=(a058*a032);
-  a060=arg[8]? arg[8][8] : 0;
+  a060=hg_arg8[8];
   a061=(a060*a035);
   a059=(a059+a061);
-  a061=arg[8]? arg[8][14] : 0;
+  a061=hg_arg8[14];
   a062=(a061*a037);
   a059=(a059+a062);
-  a062=arg[8]? arg[8][20] : 0;
+  a062=hg_arg8[20];
   a063=(a062*a039);
   a059=(a059+a063);
-  a063=arg[8]? arg[8][26] : 0;
+  a063=hg_arg8[26];
   a064=(a063*a041);
   a059=(a059+a064);
-  a064=arg[8]? arg[8][32] : 0;
+  a064=hg_arg8[32];
   a065=(a064*a043);
   a059=(a059+a065);
   a065=(a037*a059);
   a057=(a057+a065);
-  a065=arg[8]? arg[8][3] : 0;
+  a065=hg_arg8[3];
   a066=(a065*a032);
-  a067=arg[8]? arg[8][9] : 0;
+  a067=hg_arg8[9];
   a068=(a067*a035);
   a066=(a066+a068);
-  a068=arg[8]? arg[8][15] : 0;
+  a068=hg_arg8[15];
   a069=(a068*a037);
   a066=(a066+a069);
-  a069=arg[8]? arg[8][21] : 0;
+  a069=hg_arg8[21];
   a070=(a069*a039);
   a066=(a066+a070);
-  a070=arg[8]? arg[8][27] : 0;
+  a070=hg_arg8[27];
   a071=(a070*a041);
   a066=(a066+a071);
-  a071=arg[8]? arg[8][33] : 0;
+  a071=hg_arg8[33];
   a072=(a071*a043);
   a066=(a066+a072);
   a072=(a039*a066);
   a057=(a057+a072);
-  a072=arg[8]? arg[8][4] : 0;
+  a072=hg_arg8[4];
   a073=(a072*a032);
-  a074=arg[8]? arg[8][10] : 0;
+  a074=hg_arg8[10];
   a075=(a074*a035);
   a073=(a073+a075);
-  a075=arg[8]? arg[8][16] : 0;
+  a075=hg_arg8[16];
   a076=(a075*a037);
   a073=(a073+a076);
-  a076=arg[8]? arg[8][22] : 0;
+  a076=hg_arg8[22];
   a077=(a076*a039);
   a073=(a073+a077);
-  a077=arg[8]? arg[8][28] : 0;
+  a077=hg_arg8[28];
   a078=(a077*a041);
   a073=(a073+a078);
-  a078=arg[8]? arg[8][34] : 0;
+  a078=hg_arg8[34];
   a079=(a078*a043);
   a073=(a073+a079);
   a079=(a041*a073);
   a057=(a057+a079);
-  a079=arg[8]? arg[8][5] : 0;
+  a079=hg_arg8[5];
   a080=(a079*a032);
-  a081=arg[8]? arg[8][11] : 0;
+  a081=hg_arg8[11];
   a082=(a081*a035);
   a080=(a080+a082);
-  a082=arg[8]? arg[8][17] : 0;
+  a082=hg_arg8[17];
   a083=(a082*a037);
   a080=(a080+a083);
-  a083=arg[8]? arg[8][23] : 0;
+  a083=hg_arg8[23];
   a084=(a083*a039);
   a080=(a080+a084);
-  a084=arg[8]? arg[8][29] : 0;
+  a084=hg_arg8[29];
   a085=(a084*a041);
   a080=(a080+a085);
-  a085=arg[8]? arg[8][35] : 0;
+  a085=hg_arg8[35];
   a086=(a085*a043);
   a080=(a080+a086);
   a086=(a043*a080);
@@ -2556,21 +2596,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=casadi_fmax(a057,a086);
   a087=sqrt(a087);
   a045=(a045/a087);
-  a088=arg[2]? arg[2][6] : 0;
+  a088=hg_arg2[6];
   a089=(a088*a051);
-  a090=arg[2]? arg[2][7] : 0;
+  a090=hg_arg2[7];
   a091=(a090*a033);
   a089=(a089+a091);
-  a091=arg[2]? arg[2][8] : 0;
+  a091=hg_arg2[8];
   a092=(a091*a059);
   a089=(a089+a092);
-  a092=arg[2]? arg[2][9] : 0;
+  a092=hg_arg2[9];
   a093=(a092*a066);
   a089=(a089+a093);
-  a093=arg[2]? arg[2][10] : 0;
+  a093=hg_arg2[10];
   a094=(a093*a073);
   a089=(a089+a094);
-  a094=arg[2]? arg[2][11] : 0;
+  a094=hg_arg2[11];
   a095=(a094*a080);
   a089=(a089+a095);
   a089=(a089/a087);
@@ -2669,21 +2709,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a104=casadi_fmax(a103,a086);
   a104=sqrt(a104);
   a095=(a095/a104);
-  a105=arg[2]? arg[2][12] : 0;
+  a105=hg_arg2[12];
   a106=(a105*a096);
-  a107=arg[2]? arg[2][13] : 0;
+  a107=hg_arg2[13];
   a108=(a107*a098);
   a106=(a106+a108);
-  a108=arg[2]? arg[2][14] : 0;
+  a108=hg_arg2[14];
   a109=(a108*a099);
   a106=(a106+a109);
-  a109=arg[2]? arg[2][15] : 0;
+  a109=hg_arg2[15];
   a110=(a109*a100);
   a106=(a106+a110);
-  a110=arg[2]? arg[2][16] : 0;
+  a110=hg_arg2[16];
   a111=(a110*a101);
   a106=(a106+a111);
-  a111=arg[2]? arg[2][17] : 0;
+  a111=hg_arg2[17];
   a112=(a111*a102);
   a106=(a106+a112);
   a112=(a105*a051);
@@ -2800,21 +2840,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=casadi_fmax(a121,a086);
   a122=sqrt(a122);
   a113=(a113/a122);
-  a123=arg[2]? arg[2][18] : 0;
+  a123=hg_arg2[18];
   a124=(a123*a114);
-  a125=arg[2]? arg[2][19] : 0;
+  a125=hg_arg2[19];
   a126=(a125*a116);
   a124=(a124+a126);
-  a126=arg[2]? arg[2][20] : 0;
+  a126=hg_arg2[20];
   a127=(a126*a117);
   a124=(a124+a127);
-  a127=arg[2]? arg[2][21] : 0;
+  a127=hg_arg2[21];
   a128=(a127*a118);
   a124=(a124+a128);
-  a128=arg[2]? arg[2][22] : 0;
+  a128=hg_arg2[22];
   a129=(a128*a119);
   a124=(a124+a129);
-  a129=arg[2]? arg[2][23] : 0;
+  a129=hg_arg2[23];
   a130=(a129*a120);
   a124=(a124+a130);
   a130=(a123*a051);
@@ -2975,139 +3015,139 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031*a131);
   a033=(a033+a031);
   a030=(a030-a033);
-  a033=arg[5]? arg[5][1] : 0;
-  a031=arg[10]? arg[10][0] : 0;
-  a116=arg[7]? arg[7][0] : 0;
-  a098=arg[3]? arg[3][0] : 0;
+  a033=hg_arg5[1];
+  a031=hg_arg10[0];
+  a116=hg_arg7[0];
+  a098=hg_arg3[0];
   a087=(a116*a098);
-  a089=arg[7]? arg[7][6] : 0;
-  a130=arg[3]? arg[3][1] : 0;
+  a089=hg_arg7[6];
+  a130=hg_arg3[1];
   a112=(a089*a130);
   a087=(a087+a112);
-  a112=arg[7]? arg[7][12] : 0;
-  a104=arg[3]? arg[3][2] : 0;
+  a112=hg_arg7[12];
+  a104=hg_arg3[2];
   a106=(a112*a104);
   a087=(a087+a106);
-  a106=arg[7]? arg[7][18] : 0;
-  a132=arg[3]? arg[3][3] : 0;
+  a106=hg_arg7[18];
+  a132=hg_arg3[3];
   a122=(a106*a132);
   a087=(a087+a122);
-  a122=arg[7]? arg[7][24] : 0;
-  a124=arg[3]? arg[3][4] : 0;
+  a122=hg_arg7[24];
+  a124=hg_arg3[4];
   a084=(a122*a124);
   a087=(a087+a084);
-  a084=arg[7]? arg[7][30] : 0;
-  a083=arg[3]? arg[3][5] : 0;
+  a084=hg_arg7[30];
+  a083=hg_arg3[5];
   a082=(a084*a083);
   a087=(a087+a082);
   a082=(a098*a031);
-  a081=arg[10]? arg[10][1] : 0;
+  a081=hg_arg10[1];
   a078=(a130*a081);
   a082=(a082+a078);
-  a078=arg[10]? arg[10][2] : 0;
+  a078=hg_arg10[2];
   a077=(a104*a078);
   a082=(a082+a077);
-  a077=arg[10]? arg[10][3] : 0;
+  a077=hg_arg10[3];
   a076=(a132*a077);
   a082=(a082+a076);
-  a076=arg[10]? arg[10][4] : 0;
+  a076=hg_arg10[4];
   a075=(a124*a076);
   a082=(a082+a075);
-  a075=arg[10]? arg[10][5] : 0;
+  a075=hg_arg10[5];
   a074=(a083*a075);
   a082=(a082+a074);
   a074=(a098*a087);
-  a071=arg[7]? arg[7][1] : 0;
+  a071=hg_arg7[1];
   a070=(a071*a098);
-  a069=arg[7]? arg[7][7] : 0;
+  a069=hg_arg7[7];
   a068=(a069*a130);
   a070=(a070+a068);
-  a068=arg[7]? arg[7][13] : 0;
+  a068=hg_arg7[13];
   a067=(a068*a104);
   a070=(a070+a067);
-  a067=arg[7]? arg[7][19] : 0;
+  a067=hg_arg7[19];
   a064=(a067*a132);
   a070=(a070+a064);
-  a064=arg[7]? arg[7][25] : 0;
+  a064=hg_arg7[25];
   a063=(a064*a124);
   a070=(a070+a063);
-  a063=arg[7]? arg[7][31] : 0;
+  a063=hg_arg7[31];
   a062=(a063*a083);
   a070=(a070+a062);
   a062=(a130*a070);
   a074=(a074+a062);
-  a062=arg[7]? arg[7][2] : 0;
+  a062=hg_arg7[2];
   a061=(a062*a098);
-  a060=arg[7]? arg[7][8] : 0;
+  a060=hg_arg7[8];
   a042=(a060*a130);
   a061=(a061+a042);
-  a042=arg[7]? arg[7][14] : 0;
+  a042=hg_arg7[14];
   a040=(a042*a104);
   a061=(a061+a040);
-  a040=arg[7]? arg[7][20] : 0;
+  a040=hg_arg7[20];
   a038=(a040*a132);
   a061=(a061+a038);
-  a038=arg[7]? arg[7][26] : 0;
+  a038=hg_arg7[26];
   a036=(a038*a124);
   a061=(a061+a036);
-  a036=arg[7]? arg[7][32] : 0;
+  a036=hg_arg7[32];
   a034=(a036*a083);
   a061=(a061+a034);
   a034=(a104*a061);
   a074=(a074+a034);
-  a034=arg[7]? arg[7][3] : 0;
+  a034=hg_arg7[3];
   a055=(a034*a098);
-  a054=arg[7]? arg[7][9] : 0;
+  a054=hg_arg7[9];
   a053=(a054*a130);
   a055=(a055+a053);
-  a053=arg[7]? arg[7][15] : 0;
+  a053=hg_arg7[15];
   a052=(a053*a104);
   a055=(a055+a052);
-  a052=arg[7]? arg[7][21] : 0;
+  a052=hg_arg7[21];
   a133=(a052*a132);
   a055=(a055+a133);
-  a133=arg[7]? arg[7][27] : 0;
+  a133=hg_arg7[27];
   a134=(a133*a124);
   a055=(a055+a134);
-  a134=arg[7]? arg[7][33] : 0;
+  a134=hg_arg7[33];
   a135=(a134*a083);
   a055=(a055+a135);
   a135=(a132*a055);
   a074=(a074+a135);
-  a135=arg[7]? arg[7][4] : 0;
+  a135=hg_arg7[4];
   a136=(a135*a098);
-  a137=arg[7]? arg[7][10] : 0;
+  a137=hg_arg7[10];
   a138=(a137*a130);
   a136=(a136+a138);
-  a138=arg[7]? arg[7][16] : 0;
+  a138=hg_arg7[16];
   a139=(a138*a104);
   a136=(a136+a139);
-  a139=arg[7]? arg[7][22] : 0;
+  a139=hg_arg7[22];
   a140=(a139*a132);
   a136=(a136+a140);
-  a140=arg[7]? arg[7][28] : 0;
+  a140=hg_arg7[28];
   a141=(a140*a124);
   a136=(a136+a141);
-  a141=arg[7]? arg[7][34] : 0;
+  a141=hg_arg7[34];
   a142=(a141*a083);
   a136=(a136+a142);
   a142=(a124*a136);
   a074=(a074+a142);
-  a142=arg[7]? arg[7][5] : 0;
+  a142=hg_arg7[5];
   a143=(a142*a098);
-  a144=arg[7]? arg[7][11] : 0;
+  a144=hg_arg7[11];
   a145=(a144*a130);
   a143=(a143+a145);
-  a145=arg[7]? arg[7][17] : 0;
+  a145=hg_arg7[17];
   a146=(a145*a104);
   a143=(a143+a146);
-  a146=arg[7]? arg[7][23] : 0;
+  a146=hg_arg7[23];
   a147=(a146*a132);
   a143=(a143+a147);
-  a147=arg[7]? arg[7][29] : 0;
+  a147=hg_arg7[29];
   a148=(a147*a124);
   a143=(a143+a148);
-  a148=arg[7]? arg[7][35] : 0;
+  a148=hg_arg7[35];
   a149=(a148*a083);
   a143=(a143+a149);
   a149=(a083*a143);
@@ -3115,21 +3155,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=casadi_fmax(a074,a086);
   a149=sqrt(a149);
   a082=(a082/a149);
-  a150=arg[3]? arg[3][6] : 0;
+  a150=hg_arg3[6];
   a151=(a150*a087);
-  a152=arg[3]? arg[3][7] : 0;
+  a152=hg_arg3[7];
   a153=(a152*a070);
   a151=(a151+a153);
-  a153=arg[3]? arg[3][8] : 0;
+  a153=hg_arg3[8];
   a154=(a153*a061);
   a151=(a151+a154);
-  a154=arg[3]? arg[3][9] : 0;
+  a154=hg_arg3[9];
   a155=(a154*a055);
   a151=(a151+a155);
-  a155=arg[3]? arg[3][10] : 0;
+  a155=hg_arg3[10];
   a156=(a155*a136);
   a151=(a151+a156);
-  a156=arg[3]? arg[3][11] : 0;
+  a156=hg_arg3[11];
   a157=(a156*a143);
   a151=(a151+a157);
   a151=(a151/a149);
@@ -3237,35 +3277,35 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087+a116);
   a031=(a031-a087);
   a033=(a033*a031);
-  a087=arg[5]? arg[5][7] : 0;
+  a087=hg_arg5[7];
   a070=(a070*a082);
   a071=(a071*a157);
   a070=(a070+a071);
   a081=(a081-a070);
   a087=(a087*a081);
   a033=(a033+a087);
-  a087=arg[5]? arg[5][13] : 0;
+  a087=hg_arg5[13];
   a061=(a061*a082);
   a062=(a062*a157);
   a061=(a061+a062);
   a078=(a078-a061);
   a087=(a087*a078);
   a033=(a033+a087);
-  a087=arg[5]? arg[5][19] : 0;
+  a087=hg_arg5[19];
   a055=(a055*a082);
   a034=(a034*a157);
   a055=(a055+a034);
   a077=(a077-a055);
   a087=(a087*a077);
   a033=(a033+a087);
-  a087=arg[5]? arg[5][25] : 0;
+  a087=hg_arg5[25];
   a136=(a136*a082);
   a135=(a135*a157);
   a136=(a136+a135);
   a076=(a076-a136);
   a087=(a087*a076);
   a033=(a033+a087);
-  a087=arg[5]? arg[5][31] : 0;
+  a087=hg_arg5[31];
   a143=(a143*a082);
   a142=(a142*a157);
   a143=(a143+a142);
@@ -3273,16 +3313,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=(a087*a075);
   a033=(a033+a087);
   a033=(a030+a033);
-  a087=arg[4]? arg[4][1] : 0;
+  a087=hg_arg4[1];
   a033=(a033+a087);
-  a087=arg[6]? arg[6][1] : 0;
+  a087=hg_arg6[1];
   a033=(a033+a087);
   a087=6.6600000000000001e-03;
   a143=1.5107400000000000e-02;
   a142=4.0949999999999997e-03;
   a157=2.1942000000000000e-01;
   a082=1.7136473145400000e-02;
-  a136=arg[0]? arg[0][5] : 0;
+  a136=hg_arg0[5];
   a135=sin(a136);
   a055=(a082*a135);
   a034=(a055*a135);
@@ -3435,8 +3475,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=casadi_fmax(a087,a086);
   a133=sqrt(a133);
   a052=(a029/a133);
-  a139=arg[1]? arg[1][1] : 0;
-  a144=arg[1]? arg[1][0] : 0;
+  a139=hg_arg1[1];
+  a144=hg_arg1[0];
   a134=(a004*a144);
   a064=(a070*a134);
   a067=(a139*a064);
@@ -3454,7 +3494,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a089=(a134*a139);
   a158=(a143*a089);
   a067=(a067-a158);
-  a158=arg[1]? arg[1][2] : 0;
+  a158=hg_arg1[2];
   a159=(a139+a158);
   a160=2.4171874999999993e-01;
   a161=(a160*a134);
@@ -3515,7 +3555,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a179=(a026*a162);
   a180=(a008*a177);
   a179=(a179+a180);
-  a180=arg[1]? arg[1][3] : 0;
+  a180=hg_arg1[3];
   a181=(a179*a180);
   a178=(a178-a181);
   a181=(a157*a178);
@@ -3578,7 +3618,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a196*a180);
   a194=(a194-a175);
   a175=(a017*a194);
-  a200=arg[1]? arg[1][4] : 0;
+  a200=hg_arg1[4];
   a202=(a192*a200);
   a175=(a175+a202);
   a202=(a135*a175);
@@ -3588,7 +3628,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a196+a200);
   a205=(a135*a204);
   a203=(a203-a205);
-  a205=arg[1]? arg[1][5] : 0;
+  a205=hg_arg1[5];
   a206=(a203*a205);
   a202=(a202+a206);
   a206=(a061*a202);
@@ -4497,27 +4537,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050*a131);
   a051=(a051+a050);
   a044=(a044-a051);
-  a051=arg[5]? arg[5][0] : 0;
+  a051=hg_arg5[0];
   a051=(a051*a031);
-  a050=arg[5]? arg[5][6] : 0;
+  a050=hg_arg5[6];
   a050=(a050*a081);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][12] : 0;
+  a050=hg_arg5[12];
   a050=(a050*a078);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][18] : 0;
+  a050=hg_arg5[18];
   a050=(a050*a077);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][24] : 0;
+  a050=hg_arg5[24];
   a050=(a050*a076);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][30] : 0;
+  a050=hg_arg5[30];
   a050=(a050*a075);
   a051=(a051+a050);
   a051=(a044+a051);
-  a050=arg[4]? arg[4][0] : 0;
+  a050=hg_arg4[0];
   a051=(a051+a050);
-  a050=arg[6]? arg[6][0] : 0;
+  a050=hg_arg6[0];
   a051=(a051+a050);
   a050=(a212*a069);
   a114=(a247*a067);
@@ -4645,27 +4685,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a058*a131);
   a059=(a059+a058);
   a046=(a046-a059);
-  a059=arg[5]? arg[5][2] : 0;
+  a059=hg_arg5[2];
   a059=(a059*a031);
-  a058=arg[5]? arg[5][8] : 0;
+  a058=hg_arg5[8];
   a058=(a058*a081);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][14] : 0;
+  a058=hg_arg5[14];
   a058=(a058*a078);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][20] : 0;
+  a058=hg_arg5[20];
   a058=(a058*a077);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][26] : 0;
+  a058=hg_arg5[26];
   a058=(a058*a076);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][32] : 0;
+  a058=hg_arg5[32];
   a058=(a058*a075);
   a059=(a059+a058);
   a059=(a046+a059);
-  a058=arg[4]? arg[4][2] : 0;
+  a058=hg_arg4[2];
   a059=(a059+a058);
-  a058=arg[6]? arg[6][2] : 0;
+  a058=hg_arg6[2];
   a059=(a059+a058);
   a058=(a237*a225);
   a117=(a012*a069);
@@ -4783,27 +4823,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065*a131);
   a066=(a066+a065);
   a047=(a047-a066);
-  a066=arg[5]? arg[5][3] : 0;
+  a066=hg_arg5[3];
   a066=(a066*a031);
-  a065=arg[5]? arg[5][9] : 0;
+  a065=hg_arg5[9];
   a065=(a065*a081);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][15] : 0;
+  a065=hg_arg5[15];
   a065=(a065*a078);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][21] : 0;
+  a065=hg_arg5[21];
   a065=(a065*a077);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][27] : 0;
+  a065=hg_arg5[27];
   a065=(a065*a076);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][33] : 0;
+  a065=hg_arg5[33];
   a065=(a065*a075);
   a066=(a066+a065);
   a066=(a047+a066);
-  a065=arg[4]? arg[4][3] : 0;
+  a065=hg_arg4[3];
   a066=(a066+a065);
-  a065=arg[6]? arg[6][3] : 0;
+  a065=hg_arg6[3];
   a066=(a066+a065);
   a065=(a229*a225);
   a118=(a241*a069);
@@ -4934,27 +4974,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a072*a131);
   a073=(a073+a072);
   a048=(a048-a073);
-  a073=arg[5]? arg[5][4] : 0;
+  a073=hg_arg5[4];
   a073=(a073*a031);
-  a072=arg[5]? arg[5][10] : 0;
+  a072=hg_arg5[10];
   a072=(a072*a081);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][16] : 0;
+  a072=hg_arg5[16];
   a072=(a072*a078);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][22] : 0;
+  a072=hg_arg5[22];
   a072=(a072*a077);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][28] : 0;
+  a072=hg_arg5[28];
   a072=(a072*a076);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][34] : 0;
+  a072=hg_arg5[34];
   a072=(a072*a075);
   a073=(a073+a072);
   a073=(a048+a073);
-  a072=arg[4]? arg[4][4] : 0;
+  a072=hg_arg4[4];
   a073=(a073+a072);
-  a072=arg[6]? arg[6][4] : 0;
+  a072=hg_arg6[4];
   a073=(a073+a072);
   a072=(a240*a069);
   a119=(a202*a225);
@@ -5114,27 +5154,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=(a079*a131);
   a080=(a080+a079);
   a049=(a049-a080);
-  a080=arg[5]? arg[5][5] : 0;
+  a080=hg_arg5[5];
   a080=(a080*a031);
-  a079=arg[5]? arg[5][11] : 0;
+  a079=hg_arg5[11];
   a079=(a079*a081);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][17] : 0;
+  a079=hg_arg5[17];
   a079=(a079*a078);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][23] : 0;
+  a079=hg_arg5[23];
   a079=(a079*a077);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][29] : 0;
+  a079=hg_arg5[29];
   a079=(a079*a076);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][35] : 0;
+  a079=hg_arg5[35];
   a079=(a079*a075);
   a080=(a080+a079);
   a080=(a049+a080);
-  a079=arg[4]? arg[4][5] : 0;
+  a079=hg_arg4[5];
   a080=(a080+a079);
-  a079=arg[6]? arg[6][5] : 0;
+  a079=hg_arg6[5];
   a080=(a080+a079);
   a067=(a067/a133);
   a069=(a119*a069);
@@ -5215,16 +5255,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033-a117);
   a033=(a033/a209);
   a117=(a033+a081);
-  a118=arg[11]? arg[11][0] : 0;
+  a118=hg_arg11[0];
   a217=(a118/a133);
   a052=(a052*a217);
-  a003=arg[11]? arg[11][1] : 0;
+  a003=hg_arg11[1];
   a170=(a170*a217);
   a170=(a003-a170);
   a170=(a170/a055);
   a159=(a159*a170);
   a052=(a052+a159);
-  a159=arg[11]? arg[11][2] : 0;
+  a159=hg_arg11[2];
   a231=(a231*a217);
   a054=(a054*a170);
   a231=(a231+a054);
@@ -5232,7 +5272,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a231=(a231/a137);
   a042=(a042*a231);
   a052=(a052+a042);
-  a042=arg[11]? arg[11][3] : 0;
+  a042=hg_arg11[3];
   a036=(a036*a217);
   a062=(a062*a170);
   a036=(a036+a062);
@@ -5242,7 +5282,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a036/a216);
   a149=(a149*a036);
   a052=(a052+a149);
-  a149=arg[11]? arg[11][4] : 0;
+  a149=hg_arg11[4];
   a145=(a145*a217);
   a175=(a175*a170);
   a145=(a145+a175);
@@ -5254,7 +5294,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145/a187);
   a146=(a146*a145);
   a052=(a052+a146);
-  a146=arg[11]? arg[11][5] : 0;
+  a146=hg_arg11[5];
   a183=(a183*a217);
   a255=(a255*a170);
   a183=(a183+a255);
@@ -5410,7 +5450,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a080-a217);
   a029=(a029+a217);
   a029=(a029+a118);
-  if (res[0]!=0) res[0][0]=a029;
+  if (hg_res0) hg_res0[0]=a029;
   a227=(a227*a212);
   a068=(a068*a063);
   a227=(a227+a068);
@@ -5427,7 +5467,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a240);
   a227=(a227+a002);
   a227=(a227+a003);
-  if (res[0]!=0) res[0][1]=a227;
+  if (hg_res0) hg_res0[1]=a227;
   a224=(a224*a212);
   a246=(a246*a063);
   a224=(a224+a246);
@@ -5436,7 +5476,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a224=(a224-a001);
   a224=(a224+a002);
   a224=(a224+a159);
-  if (res[0]!=0) res[0][2]=a224;
+  if (hg_res0) hg_res0[2]=a224;
   a207=(a207*a212);
   a254=(a254*a063);
   a207=(a207+a254);
@@ -5445,7 +5485,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a207-a001);
   a207=(a207+a002);
   a207=(a207+a042);
-  if (res[0]!=0) res[0][3]=a207;
+  if (hg_res0) hg_res0[3]=a207;
   a171=(a171*a212);
   a243=(a243*a063);
   a171=(a171+a243);
@@ -5458,7 +5498,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235*a217);
   a171=(a171+a235);
   a171=(a171+a149);
-  if (res[0]!=0) res[0][4]=a171;
+  if (hg_res0) hg_res0[4]=a171;
   a164=(a164*a212);
   a185=(a185*a063);
   a164=(a164+a185);
@@ -5471,13 +5511,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112*a217);
   a164=(a164+a112);
   a164=(a164+a146);
-  if (res[0]!=0) res[0][5]=a164;
-  if (res[1]!=0) res[1][0]=a029;
-  if (res[1]!=0) res[1][1]=a227;
-  if (res[1]!=0) res[1][2]=a224;
-  if (res[1]!=0) res[1][3]=a207;
-  if (res[1]!=0) res[1][4]=a171;
-  if (res[1]!=0) res[1][5]=a164;
+  if (hg_res0) hg_res0[5]=a164;
+  if (hg_res1) hg_res1[0]=a029;
+  if (hg_res1) hg_res1[1]=a227;
+  if (hg_res1) hg_res1[2]=a224;
+  if (hg_res1) hg_res1[3]=a207;
+  if (hg_res1) hg_res1[4]=a171;
+  if (hg_res1) hg_res1[5]=a164;
   a164=(a015*a221);
   a171=(a016*a222);
   a164=(a164-a171);
@@ -5583,7 +5623,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a144);
   a136=(a136+a011);
   a136=(-a136);
-  if (res[2]!=0) res[2][0]=a136;
+  if (hg_res2) hg_res2[0]=a136;
   a017=(a017*a021);
   a023=(a023*a006);
   a017=(a017-a023);
@@ -5599,41 +5639,41 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=7.9317791664200868e+01;
   a015=(a015*a139);
   a000=(a000-a015);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a158);
   a013=(a013-a000);
-  if (res[2]!=0) res[2][2]=a013;
+  if (hg_res2) hg_res2[2]=a013;
   a013=4.8233061875030003e+00;
   a013=(a013*a180);
   a017=(a017-a013);
-  if (res[2]!=0) res[2][3]=a017;
+  if (hg_res2) hg_res2[3]=a017;
   a017=5.0648400000000002e+00;
   a017=(a017*a200);
   a017=(-a017);
-  if (res[2]!=0) res[2][4]=a017;
+  if (hg_res2) hg_res2[4]=a017;
   a017=3.4272946290799999e-01;
   a017=(a017*a205);
   a017=(-a017);
-  if (res[2]!=0) res[2][5]=a017;
-  if (res[3]!=0) res[3][0]=a051;
-  if (res[3]!=0) res[3][1]=a117;
-  if (res[3]!=0) res[3][2]=a059;
-  if (res[3]!=0) res[3][3]=a066;
-  if (res[3]!=0) res[3][4]=a073;
-  if (res[3]!=0) res[3][5]=a080;
-  if (res[4]!=0) res[4][0]=a044;
-  if (res[4]!=0) res[4][1]=a030;
-  if (res[4]!=0) res[4][2]=a046;
-  if (res[4]!=0) res[4][3]=a047;
-  if (res[4]!=0) res[4][4]=a048;
-  if (res[4]!=0) res[4][5]=a049;
-  if (res[5]!=0) res[5][0]=a031;
-  if (res[5]!=0) res[5][1]=a081;
-  if (res[5]!=0) res[5][2]=a078;
-  if (res[5]!=0) res[5][3]=a077;
-  if (res[5]!=0) res[5][4]=a076;
-  if (res[5]!=0) res[5][5]=a075;
+  if (hg_res2) hg_res2[5]=a017;
+  if (hg_res3) hg_res3[0]=a051;
+  if (hg_res3) hg_res3[1]=a117;
+  if (hg_res3) hg_res3[2]=a059;
+  if (hg_res3) hg_res3[3]=a066;
+  if (hg_res3) hg_res3[4]=a073;
+  if (hg_res3) hg_res3[5]=a080;
+  if (hg_res4) hg_res4[0]=a044;
+  if (hg_res4) hg_res4[1]=a030;
+  if (hg_res4) hg_res4[2]=a046;
+  if (hg_res4) hg_res4[3]=a047;
+  if (hg_res4) hg_res4[4]=a048;
+  if (hg_res4) hg_res4[5]=a049;
+  if (hg_res5) hg_res5[0]=a031;
+  if (hg_res5) hg_res5[1]=a081;
+  if (hg_res5) hg_res5[2]=a078;
+  if (hg_res5) hg_res5[3]=a077;
+  if (hg_res5) hg_res5[4]=a076;
+  if (hg_res5) hg_res5[5]=a075;
   a075=(1./a251);
   a075=casadi_sq(a075);
   a215=(a215/a251);
@@ -5676,7 +5716,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a189/a176);
   a251=casadi_sq(a189);
   a075=(a075+a251);
-  if (res[6]!=0) res[6][0]=a075;
+  if (hg_res6) hg_res6[0]=a075;
   a009=(a009/a209);
   a009=(a009/a250);
   a075=(a009*a236);
@@ -5706,7 +5746,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a238=(a238/a176);
   a251=(a238*a189);
   a075=(a075+a251);
-  if (res[6]!=0) res[6][1]=a075;
+  if (hg_res6) hg_res6[1]=a075;
   a232=(a232/a250);
   a232=(a232/a005);
   a075=(a232*a194);
@@ -5726,7 +5766,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a252=(a252/a176);
   a076=(a252*a189);
   a075=(a075+a076);
-  if (res[6]!=0) res[6][2]=a075;
+  if (hg_res6) hg_res6[2]=a075;
   a230=(a230/a005);
   a230=(a230/a134);
   a075=(a230*a143);
@@ -5738,16 +5778,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a184=(a184/a176);
   a077=(a184*a189);
   a075=(a075+a077);
-  if (res[6]!=0) res[6][3]=a075;
+  if (hg_res6) hg_res6[3]=a075;
   a138=(a138/a134);
   a138=(a138/a176);
   a075=(a138*a189);
   a077=(a143/a134);
   a075=(a075-a077);
-  if (res[6]!=0) res[6][4]=a075;
+  if (hg_res6) hg_res6[4]=a075;
   a075=(a189/a176);
   a075=(-a075);
-  if (res[6]!=0) res[6][5]=a075;
+  if (hg_res6) hg_res6[5]=a075;
   a236=(a236*a009);
   a236=(a236-a215);
   a215=(a194*a163);
@@ -5756,7 +5796,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a236=(a236+a215);
   a215=(a189*a238);
   a236=(a236+a215);
-  if (res[6]!=0) res[6][6]=a236;
+  if (hg_res6) hg_res6[6]=a236;
   a209=(1./a209);
   a209=casadi_sq(a209);
   a236=casadi_sq(a009);
@@ -5767,7 +5807,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a209=(a209+a236);
   a236=casadi_sq(a238);
   a209=(a209+a236);
-  if (res[6]!=0) res[6][7]=a209;
+  if (hg_res6) hg_res6[7]=a209;
   a209=(a232*a163);
   a009=(a009/a250);
   a209=(a209-a009);
@@ -5775,34 +5815,34 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a209=(a209+a236);
   a236=(a252*a238);
   a209=(a209+a236);
-  if (res[6]!=0) res[6][8]=a209;
+  if (hg_res6) hg_res6[8]=a209;
   a209=(a230*a071);
   a236=(a163/a005);
   a209=(a209-a236);
   a215=(a184*a238);
   a209=(a209+a215);
-  if (res[6]!=0) res[6][9]=a209;
+  if (hg_res6) hg_res6[9]=a209;
   a209=(a138*a238);
   a215=(a071/a134);
   a209=(a209-a215);
-  if (res[6]!=0) res[6][10]=a209;
+  if (hg_res6) hg_res6[10]=a209;
   a209=(a238/a176);
   a209=(-a209);
-  if (res[6]!=0) res[6][11]=a209;
+  if (hg_res6) hg_res6[11]=a209;
   a194=(a194*a232);
   a194=(a194-a251);
   a251=(a143*a147);
   a194=(a194+a251);
   a251=(a189*a252);
   a194=(a194+a251);
-  if (res[6]!=0) res[6][12]=a194;
+  if (hg_res6) hg_res6[12]=a194;
   a163=(a163*a232);
   a163=(a163-a009);
   a009=(a071*a147);
   a163=(a163+a009);
   a009=(a238*a252);
   a163=(a163+a009);
-  if (res[6]!=0) res[6][13]=a163;
+  if (hg_res6) hg_res6[13]=a163;
   a250=(1./a250);
   a250=casadi_sq(a250);
   a163=casadi_sq(a232);
@@ -5811,77 +5851,77 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a250=(a250+a163);
   a163=casadi_sq(a252);
   a250=(a250+a163);
-  if (res[6]!=0) res[6][14]=a250;
+  if (hg_res6) hg_res6[14]=a250;
   a250=(a230*a147);
   a232=(a232/a005);
   a250=(a250-a232);
   a163=(a184*a252);
   a250=(a250+a163);
-  if (res[6]!=0) res[6][15]=a250;
+  if (hg_res6) hg_res6[15]=a250;
   a250=(a138*a252);
   a163=(a147/a134);
   a250=(a250-a163);
-  if (res[6]!=0) res[6][16]=a250;
+  if (hg_res6) hg_res6[16]=a250;
   a250=(a252/a176);
   a250=(-a250);
-  if (res[6]!=0) res[6][17]=a250;
+  if (hg_res6) hg_res6[17]=a250;
   a143=(a143*a230);
   a143=(a143-a076);
   a076=(a189*a184);
   a143=(a143+a076);
-  if (res[6]!=0) res[6][18]=a143;
+  if (hg_res6) hg_res6[18]=a143;
   a071=(a071*a230);
   a071=(a071-a236);
   a236=(a238*a184);
   a071=(a071+a236);
-  if (res[6]!=0) res[6][19]=a071;
+  if (hg_res6) hg_res6[19]=a071;
   a147=(a147*a230);
   a147=(a147-a232);
   a232=(a252*a184);
   a147=(a147+a232);
-  if (res[6]!=0) res[6][20]=a147;
+  if (hg_res6) hg_res6[20]=a147;
   a005=(1./a005);
   a005=casadi_sq(a005);
   a147=casadi_sq(a230);
   a005=(a005+a147);
   a147=casadi_sq(a184);
   a005=(a005+a147);
-  if (res[6]!=0) res[6][21]=a005;
+  if (hg_res6) hg_res6[21]=a005;
   a005=(a138*a184);
   a230=(a230/a134);
   a005=(a005-a230);
-  if (res[6]!=0) res[6][22]=a005;
+  if (hg_res6) hg_res6[22]=a005;
   a005=(a184/a176);
   a005=(-a005);
-  if (res[6]!=0) res[6][23]=a005;
+  if (hg_res6) hg_res6[23]=a005;
   a189=(a189*a138);
   a189=(a189-a077);
-  if (res[6]!=0) res[6][24]=a189;
+  if (hg_res6) hg_res6[24]=a189;
   a238=(a238*a138);
   a238=(a238-a215);
-  if (res[6]!=0) res[6][25]=a238;
+  if (hg_res6) hg_res6[25]=a238;
   a252=(a252*a138);
   a252=(a252-a163);
-  if (res[6]!=0) res[6][26]=a252;
+  if (hg_res6) hg_res6[26]=a252;
   a184=(a184*a138);
   a184=(a184-a230);
-  if (res[6]!=0) res[6][27]=a184;
+  if (hg_res6) hg_res6[27]=a184;
   a134=(1./a134);
   a134=casadi_sq(a134);
   a184=casadi_sq(a138);
   a134=(a134+a184);
-  if (res[6]!=0) res[6][28]=a134;
+  if (hg_res6) hg_res6[28]=a134;
   a138=(a138/a176);
   a138=(-a138);
-  if (res[6]!=0) res[6][29]=a138;
-  if (res[6]!=0) res[6][30]=a075;
-  if (res[6]!=0) res[6][31]=a209;
-  if (res[6]!=0) res[6][32]=a250;
-  if (res[6]!=0) res[6][33]=a005;
-  if (res[6]!=0) res[6][34]=a138;
+  if (hg_res6) hg_res6[29]=a138;
+  if (hg_res6) hg_res6[30]=a075;
+  if (hg_res6) hg_res6[31]=a209;
+  if (hg_res6) hg_res6[32]=a250;
+  if (hg_res6) hg_res6[33]=a005;
+  if (hg_res6) hg_res6[34]=a138;
   a176=(1./a176);
   a176=casadi_sq(a176);
-  if (res[6]!=0) res[6][35]=a176;
+  if (hg_res6) hg_res6[35]=a176;
   a176=casadi_fabs(a087);
   a070=casadi_fabs(a070);
   a176=casadi_fmax(a176,a070);
@@ -5952,7 +5992,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=(a148/a057);
   a074=casadi_fmin(a074,a148);
   a087=casadi_fmin(a087,a074);
-  if (res[7]!=0) res[7][0]=a087;
+  if (hg_res7) hg_res7[0]=a087;
   a087=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a074=0.;
   a148=(a032*a098);
@@ -6156,7 +6196,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123/a083);
   a074=casadi_fmax(a074,a123);
   a087=(a087-a074);
-  if (res[8]!=0) res[8][0]=a087;
+  if (hg_res8) hg_res8[0]=a087;
   return 0;
 }
 
@@ -6272,19 +6312,22 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_decoupled_control_work_bytes(casadi_int
 
 /* ur5_cone_groove_decoupled_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -6309,11 +6352,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -6417,11 +6460,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -6436,30 +6479,30 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -6544,6 +6587,9 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_decoupled_control_safe_work_bytes(casad
 
 #include "ur5_cone_groove.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -6590,22 +6636,67 @@ CASADI_SYMBOL_EXPORT int ur5_cone_groove_decoupled_control_safe_work_bytes(casad
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_cone_groove_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_cone_groove_bits;
+#else
+typedef uint64_t ur5_cone_groove_bits;
+#endif
+typedef char ur5_cone_groove_bits_match[sizeof(ur5_cone_groove_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_cone_groove_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_CONE_GROOVE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_cone_groove_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_CONE_GROOVE_TINY_INPUT;
-  return any;
+/* One entry of ur5_cone_groove_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_cone_groove_scan1(const unsigned char* b, ur5_cone_groove_bits* hi, ur5_cone_groove_bits* lo) {
+  ur5_cone_groove_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_cone_groove_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_cone_groove_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_cone_groove_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_CONE_GROOVE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_CONE_GROOVE_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_cone_groove_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_CONE_GROOVE_TINY_INPUT;
+  ur5_cone_groove_bits m_inf, m_tiny, hi = 0, lo = (ur5_cone_groove_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_cone_groove_bits)(m_inf << 1);
+  m_tiny = (ur5_cone_groove_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_cone_groove_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_cone_groove_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_cone_groove_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_cone_groove_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_cone_groove_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_cone_groove_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_CONE_GROOVE_TINY_INPUT in magnitude set to 0. */
@@ -6615,32 +6706,43 @@ static void ur5_cone_groove_flush(casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_cone_groove_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_cone_groove_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_cone_groove_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -6722,11 +6824,17 @@ static void ur5_cone_groove_dynamics_zero(ur5_cone_groove_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_cone_groove_dynamics_in_dense[sizeof(ur5_cone_groove_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_cone_groove_dynamics_out_dense[sizeof(ur5_cone_groove_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_cone_groove_dynamics_eval(const ur5_cone_groove_dynamics_in* in, ur5_cone_groove_dynamics_out* out, ur5_cone_groove_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NULL_POINTER; }
-  if (!ur5_cone_groove_finite(in->q, 6) || !ur5_cone_groove_finite(in->q_dot, 6)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
-  if (ur5_cone_groove_tiny(in->q, 6) || ur5_cone_groove_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_cone_groove_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_cone_groove_flush(work->flushed.q, 6);
     ur5_cone_groove_flush(work->flushed.q_dot, 6);
@@ -6741,7 +6849,7 @@ int ur5_cone_groove_dynamics_eval(const ur5_cone_groove_dynamics_in* in, ur5_con
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_cone_groove_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_EVAL_FAILED; }
-  if (!ur5_cone_groove_finite(out->M, 36) || !ur5_cone_groove_finite(out->h, 6) || !ur5_cone_groove_finite(out->g, 6) || !ur5_cone_groove_finite(out->oMf, 16) || !ur5_cone_groove_finite(out->J, 36) || !ur5_cone_groove_finite(out->J_dot_q_dot, 6)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_cone_groove_finite(out, 106)) { ur5_cone_groove_dynamics_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_CONE_GROOVE_STATUS_OK;
 }
 
@@ -6782,12 +6890,18 @@ static void ur5_cone_groove_contact_zero(ur5_cone_groove_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_cone_groove_contact_in_dense[sizeof(ur5_cone_groove_contact_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_cone_groove_contact_out_dense[sizeof(ur5_cone_groove_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_cone_groove_contact_eval(const ur5_cone_groove_contact_in* in, ur5_cone_groove_contact_out* out, ur5_cone_groove_contact_workspace* work) {
+  int scan;
   int status = UR5_CONE_GROOVE_STATUS_OK;
   if (!out) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NULL_POINTER; }
-  if (!ur5_cone_groove_finite(in->q, 6) || !ur5_cone_groove_finite(in->q_dot, 6) || !ur5_cone_groove_finite(in->v_e, 6)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
-  if (ur5_cone_groove_tiny(in->q, 6) || ur5_cone_groove_tiny(in->q_dot, 6) || ur5_cone_groove_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = ur5_cone_groove_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_cone_groove_flush(work->flushed.q, 6);
     ur5_cone_groove_flush(work->flushed.q_dot, 6);
@@ -6804,7 +6918,7 @@ int ur5_cone_groove_contact_eval(const ur5_cone_groove_contact_in* in, ur5_cone_
   work->res[4] = out->pivot_ratio;
   if (ur5_cone_groove_contact(work->arg, work->res, work->iw, work->w, 0)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_cone_groove_finite(out->N, 24) || !ur5_cone_groove_finite(out->T, 12) || !ur5_cone_groove_finite(out->T_dot_beta, 6) || !ur5_cone_groove_finite(out->theta, 6) || !ur5_cone_groove_finite(out->pivot_ratio, 1)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_cone_groove_finite(out, 49)) { ur5_cone_groove_contact_zero(out); return UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR) status = UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR;
   return status;
@@ -6880,12 +6994,18 @@ static int ur5_cone_groove_decoupled_control_refuse(const ur5_cone_groove_decoup
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_cone_groove_decoupled_control_in_dense[sizeof(ur5_cone_groove_decoupled_control_in) == 186 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_cone_groove_decoupled_control_out_dense[sizeof(ur5_cone_groove_decoupled_control_out) == 74 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_control_in* in, ur5_cone_groove_decoupled_control_out* out, ur5_cone_groove_decoupled_control_workspace* work) {
+  int scan;
   int status = UR5_CONE_GROOVE_STATUS_OK;
   if (!out) return UR5_CONE_GROOVE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_cone_groove_decoupled_control_zero(out); return UR5_CONE_GROOVE_STATUS_NULL_POINTER; }
-  if (!ur5_cone_groove_finite(in->q, 6) || !ur5_cone_groove_finite(in->q_dot, 6) || !ur5_cone_groove_finite(in->N, 24) || !ur5_cone_groove_finite(in->T, 12) || !ur5_cone_groove_finite(in->T_dot_beta, 6) || !ur5_cone_groove_finite(in->Phi_e, 36) || !ur5_cone_groove_finite(in->b_e, 6) || !ur5_cone_groove_finite(in->A, 36) || !ur5_cone_groove_finite(in->B, 36) || !ur5_cone_groove_finite(in->theta_dot_prime_u, 6) || !ur5_cone_groove_finite(in->f_c_u, 6) || !ur5_cone_groove_finite(in->tau_0, 6)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT);
-  if (ur5_cone_groove_tiny(in->q, 6) || ur5_cone_groove_tiny(in->q_dot, 6) || ur5_cone_groove_tiny(in->N, 24) || ur5_cone_groove_tiny(in->T, 12) || ur5_cone_groove_tiny(in->T_dot_beta, 6) || ur5_cone_groove_tiny(in->Phi_e, 36) || ur5_cone_groove_tiny(in->b_e, 6) || ur5_cone_groove_tiny(in->A, 36) || ur5_cone_groove_tiny(in->B, 36) || ur5_cone_groove_tiny(in->theta_dot_prime_u, 6) || ur5_cone_groove_tiny(in->f_c_u, 6) || ur5_cone_groove_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_cone_groove_scan(in, 186);  /* every input, one pass */
+  if (scan < 0) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_cone_groove_flush(work->flushed.q, 6);
     ur5_cone_groove_flush(work->flushed.q_dot, 6);
@@ -6928,7 +7048,7 @@ int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_contr
   if (ur5_cone_groove_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_cone_groove_finite(out->tau, 6) || !ur5_cone_groove_finite(out->tau_unsaturated, 6) || !ur5_cone_groove_finite(out->tau_safe, 6) || !ur5_cone_groove_finite(out->f, 6) || !ur5_cone_groove_finite(out->theta_dot_prime_cmd, 6) || !ur5_cone_groove_finite(out->f_c_cmd, 6) || !ur5_cone_groove_finite(out->Lambda_0, 36) || !ur5_cone_groove_finite(out->pivot_ratio, 1) || !ur5_cone_groove_finite(out->orthogonality, 1)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_cone_groove_finite(out, 74)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR) status = UR5_CONE_GROOVE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

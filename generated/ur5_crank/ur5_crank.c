@@ -158,7 +158,18 @@ static const casadi_int casadi_s7[3] = {4, 1, 1};
 static const casadi_int casadi_s8[3] = {5, 1, 1};
 
 /* ur5_crank_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -174,23 +185,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -206,7 +217,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -349,7 +360,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -394,7 +405,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -408,7 +419,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -432,7 +443,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -446,7 +457,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -459,8 +470,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -475,44 +486,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -529,7 +540,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -590,7 +601,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -655,7 +666,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -665,7 +676,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -1010,7 +1021,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1046,11 +1057,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1153,7 +1164,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1166,12 +1177,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1194,7 +1205,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1215,7 +1226,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1233,8 +1244,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1244,7 +1255,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1253,25 +1264,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1286,7 +1297,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1300,7 +1311,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1310,97 +1321,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1474,19 +1485,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1496,19 +1507,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1598,59 +1609,69 @@ CASADI_SYMBOL_EXPORT int ur5_crank_dynamics_work_bytes(casadi_int *sz_arg, casad
 
 /* ur5_crank_environment:(s[2],s_dot[2],env_params[2])->(p[6],T[6x2],T_dot_s_dot[6],Y[6x5],B_E,n_E,pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4, a5, a6, a7, a8, a9;
   a0=1.2000000000000000e-01;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=hg_arg0[0];
   a2=cos(a1);
   a3=(a0*a2);
   a4=4.9103300000000000e-01;
   a4=(a3+a4);
-  if (res[0]!=0) res[0][0]=a4;
+  if (hg_res0) hg_res0[0]=a4;
   a1=sin(a1);
   a4=(a0*a1);
   a5=1.0921599999999999e-01;
   a4=(a4+a5);
-  if (res[0]!=0) res[0][1]=a4;
+  if (hg_res0) hg_res0[1]=a4;
   a4=2.7470800000000001e-01;
-  if (res[0]!=0) res[0][2]=a4;
+  if (hg_res0) hg_res0[2]=a4;
   a4=1.5707960000000001e+00;
-  if (res[0]!=0) res[0][3]=a4;
+  if (hg_res0) hg_res0[3]=a4;
   a4=0.;
-  if (res[0]!=0) res[0][4]=a4;
-  a5=arg[0]? arg[0][1] : 0;
+  if (hg_res0) hg_res0[4]=a4;
+  a5=hg_arg0[1];
   a6=1.5715930000000000e+00;
   a5=(a5+a6);
-  if (res[0]!=0) res[0][5]=a5;
+  if (hg_res0) hg_res0[5]=a5;
   a5=-1.2000000000000000e-01;
   a6=(a5*a1);
-  if (res[1]!=0) res[1][0]=a6;
-  if (res[1]!=0) res[1][1]=a3;
-  if (res[1]!=0) res[1][2]=a4;
-  if (res[1]!=0) res[1][3]=a4;
-  if (res[1]!=0) res[1][4]=a4;
-  if (res[1]!=0) res[1][5]=a4;
-  if (res[1]!=0) res[1][6]=a4;
-  if (res[1]!=0) res[1][7]=a4;
-  if (res[1]!=0) res[1][8]=a4;
-  if (res[1]!=0) res[1][9]=a4;
-  if (res[1]!=0) res[1][10]=a4;
+  if (hg_res1) hg_res1[0]=a6;
+  if (hg_res1) hg_res1[1]=a3;
+  if (hg_res1) hg_res1[2]=a4;
+  if (hg_res1) hg_res1[3]=a4;
+  if (hg_res1) hg_res1[4]=a4;
+  if (hg_res1) hg_res1[5]=a4;
+  if (hg_res1) hg_res1[6]=a4;
+  if (hg_res1) hg_res1[7]=a4;
+  if (hg_res1) hg_res1[8]=a4;
+  if (hg_res1) hg_res1[9]=a4;
+  if (hg_res1) hg_res1[10]=a4;
   a7=1.;
-  if (res[1]!=0) res[1][11]=a7;
-  a8=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[11]=a7;
+  a8=hg_arg1[0];
   a9=(a2*a8);
   a5=(a5*a9);
   a5=(a8*a5);
-  if (res[2]!=0) res[2][0]=a5;
+  if (hg_res2) hg_res2[0]=a5;
   a5=(a1*a8);
   a0=(a0*a5);
   a0=(a8*a0);
   a0=(-a0);
-  if (res[2]!=0) res[2][1]=a0;
-  if (res[2]!=0) res[2][2]=a4;
-  if (res[2]!=0) res[2][3]=a4;
-  if (res[2]!=0) res[2][4]=a4;
-  if (res[2]!=0) res[2][5]=a4;
+  if (hg_res2) hg_res2[1]=a0;
+  if (hg_res2) hg_res2[2]=a4;
+  if (hg_res2) hg_res2[3]=a4;
+  if (hg_res2) hg_res2[4]=a4;
+  if (hg_res2) hg_res2[5]=a4;
   a0=casadi_sq(a6);
   a5=casadi_sq(a3);
   a0=(a0+a5);
@@ -1659,43 +1680,43 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a9=sqrt(a9);
   a6=(a6/a9);
   a6=(a6/a9);
-  if (res[3]!=0) res[3][0]=a6;
+  if (hg_res3) hg_res3[0]=a6;
   a3=(a3/a9);
   a3=(a3/a9);
-  if (res[3]!=0) res[3][1]=a3;
-  if (res[3]!=0) res[3][2]=a4;
-  if (res[3]!=0) res[3][3]=a4;
-  if (res[3]!=0) res[3][4]=a4;
-  if (res[3]!=0) res[3][5]=a4;
-  if (res[3]!=0) res[3][6]=a2;
-  if (res[3]!=0) res[3][7]=a1;
-  if (res[3]!=0) res[3][8]=a4;
-  if (res[3]!=0) res[3][9]=a4;
-  if (res[3]!=0) res[3][10]=a4;
-  if (res[3]!=0) res[3][11]=a4;
-  if (res[3]!=0) res[3][12]=a4;
-  if (res[3]!=0) res[3][13]=a4;
-  if (res[3]!=0) res[3][14]=a7;
-  if (res[3]!=0) res[3][15]=a4;
-  if (res[3]!=0) res[3][16]=a4;
-  if (res[3]!=0) res[3][17]=a4;
-  if (res[3]!=0) res[3][18]=a4;
-  if (res[3]!=0) res[3][19]=a4;
-  if (res[3]!=0) res[3][20]=a4;
-  if (res[3]!=0) res[3][21]=a7;
-  if (res[3]!=0) res[3][22]=a4;
-  if (res[3]!=0) res[3][23]=a4;
-  if (res[3]!=0) res[3][24]=a4;
-  if (res[3]!=0) res[3][25]=a4;
-  if (res[3]!=0) res[3][26]=a4;
-  if (res[3]!=0) res[3][27]=a4;
-  if (res[3]!=0) res[3][28]=a7;
-  if (res[3]!=0) res[3][29]=a4;
-  a4=arg[2]? arg[2][0] : 0;
-  if (res[4]!=0) res[4][0]=a4;
-  a1=arg[2]? arg[2][1] : 0;
+  if (hg_res3) hg_res3[1]=a3;
+  if (hg_res3) hg_res3[2]=a4;
+  if (hg_res3) hg_res3[3]=a4;
+  if (hg_res3) hg_res3[4]=a4;
+  if (hg_res3) hg_res3[5]=a4;
+  if (hg_res3) hg_res3[6]=a2;
+  if (hg_res3) hg_res3[7]=a1;
+  if (hg_res3) hg_res3[8]=a4;
+  if (hg_res3) hg_res3[9]=a4;
+  if (hg_res3) hg_res3[10]=a4;
+  if (hg_res3) hg_res3[11]=a4;
+  if (hg_res3) hg_res3[12]=a4;
+  if (hg_res3) hg_res3[13]=a4;
+  if (hg_res3) hg_res3[14]=a7;
+  if (hg_res3) hg_res3[15]=a4;
+  if (hg_res3) hg_res3[16]=a4;
+  if (hg_res3) hg_res3[17]=a4;
+  if (hg_res3) hg_res3[18]=a4;
+  if (hg_res3) hg_res3[19]=a4;
+  if (hg_res3) hg_res3[20]=a4;
+  if (hg_res3) hg_res3[21]=a7;
+  if (hg_res3) hg_res3[22]=a4;
+  if (hg_res3) hg_res3[23]=a4;
+  if (hg_res3) hg_res3[24]=a4;
+  if (hg_res3) hg_res3[25]=a4;
+  if (hg_res3) hg_res3[26]=a4;
+  if (hg_res3) hg_res3[27]=a4;
+  if (hg_res3) hg_res3[28]=a7;
+  if (hg_res3) hg_res3[29]=a4;
+  a4=hg_arg2[0];
+  if (hg_res4) hg_res4[0]=a4;
+  a1=hg_arg2[1];
   a1=(a1*a8);
-  if (res[5]!=0) res[5][0]=a1;
+  if (hg_res5) hg_res5[0]=a1;
   a1=casadi_fabs(a0);
   a8=casadi_fmax(a1,a7);
   a8=casadi_fmax(a8,a5);
@@ -1710,7 +1731,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a0=casadi_fmax(a0,a5);
   a4=(a4/a0);
   a2=casadi_fmin(a2,a4);
-  if (res[6]!=0) res[6][0]=a2;
+  if (hg_res6) hg_res6[0]=a2;
   return 0;
 }
 
@@ -1804,6 +1825,21 @@ CASADI_SYMBOL_EXPORT int ur5_crank_environment_work_bytes(casadi_int *sz_arg, ca
 
 /* ur5_crank_coupled_dynamics:(q[6],q_dot[6],s[2],s_dot[2],u[6],env_params[2])->(Q[6x6],m[6],Q_hat[6x6],m_hat[6],lambda_A,lambda_R[4],s_ddot_K,s_ddot_D,pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1829,10 +1865,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a252, a253, a254, a255, a256, a257, a258, a259, a260, a261, a262, a263;
   casadi_real a264, a265, a266, a267, a268, a269;
   a000=-1.2000000000000000e-01;
-  a001=arg[2]? arg[2][0] : 0;
+  a001=hg_arg2[0];
   a002=sin(a001);
   a003=(a000*a002);
-  a004=arg[5]? arg[5][0] : 0;
+  a004=hg_arg5[0];
   a005=HYBRIDGEN_FLOOR;
   a006=casadi_fmax(a004,a005);
   a006=sqrt(a006);
@@ -1840,7 +1876,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=(a007/a006);
   a008=(a003*a007);
   a009=1.3585000000000000e-01;
-  a010=arg[0]? arg[0][0] : 0;
+  a010=hg_arg0[0];
   a011=cos(a010);
   a012=(a009*a011);
   a013=-1.1970000000000000e-01;
@@ -1848,7 +1884,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=4.2499999999999999e-01;
   a010=sin(a010);
   a016=4.8966386501092529e-12;
-  a017=arg[0]? arg[0][1] : 0;
+  a017=hg_arg0[1];
   a018=sin(a017);
   a019=(a016*a018);
   a017=cos(a017);
@@ -1861,7 +1897,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a016*a017);
   a023=(a023-a018);
   a018=(a010*a023);
-  a024=arg[0]? arg[0][2] : 0;
+  a024=hg_arg0[2];
   a025=sin(a024);
   a026=(a018*a025);
   a024=cos(a024);
@@ -1876,7 +1912,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a018=(a018*a024);
   a021=(a021*a025);
   a018=(a018-a021);
-  a021=arg[0]? arg[0][3] : 0;
+  a021=hg_arg0[3];
   a031=sin(a021);
   a032=(a016*a031);
   a021=cos(a021);
@@ -1889,7 +1925,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a030*a034);
   a031=(a029+a031);
   a036=8.2299999999999998e-02;
-  a037=arg[0]? arg[0][4] : 0;
+  a037=hg_arg0[4];
   a038=cos(a037);
   a039=(a011*a038);
   a018=(a018*a035);
@@ -1906,7 +1942,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=4.0949999999999997e-03;
   a042=2.1942000000000000e-01;
   a043=1.7136473145400000e-02;
-  a044=arg[0]? arg[0][5] : 0;
+  a044=hg_arg0[5];
   a045=sin(a044);
   a046=(a043*a045);
   a047=(a046*a045);
@@ -2464,7 +2500,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=(a080/a098);
   a098=(a102*a080);
   a100=(a100+a098);
-  if (res[0]!=0) res[0][0]=a100;
+  if (hg_res0) hg_res0[0]=a100;
   a007=(a097*a007);
   a098=(a058*a081);
   a116=(a112*a066);
@@ -2494,7 +2530,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a101+a117);
   a118=(a101*a080);
   a116=(a116+a118);
-  if (res[0]!=0) res[0][1]=a116;
+  if (hg_res0) hg_res0[1]=a116;
   a012=(a031-a012);
   a012=(a010*a012);
   a105=(a111+a105);
@@ -2562,7 +2598,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=(a109-a111);
   a111=(a109*a080);
   a110=(a110+a111);
-  if (res[0]!=0) res[0][2]=a110;
+  if (hg_res0) hg_res0[2]=a110;
   a111=(a010/a062);
   a108=(a068*a111);
   a108=(a108-a010);
@@ -2609,7 +2645,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a121-a122);
   a122=(a121*a080);
   a120=(a120+a122);
-  if (res[0]!=0) res[0][3]=a120;
+  if (hg_res0) hg_res0[3]=a120;
   a122=(a011/a062);
   a123=(a122*a081);
   a124=(a068*a122);
@@ -2656,7 +2692,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a130);
   a130=(a129*a080);
   a128=(a128+a130);
-  if (res[0]!=0) res[0][4]=a128;
+  if (hg_res0) hg_res0[4]=a128;
   a130=(a057/a065);
   a131=(a084/a065);
   a131=(a131/a062);
@@ -2714,31 +2750,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a137=(a137+a138);
   a138=(a137*a080);
   a136=(a136+a138);
-  if (res[0]!=0) res[0][5]=a136;
+  if (hg_res0) hg_res0[5]=a136;
   a138=(a061*a001);
   a139=(a113*a002);
   a138=(a138+a139);
-  if (res[0]!=0) res[0][6]=a138;
+  if (hg_res0) hg_res0[6]=a138;
   a139=(a098*a001);
   a140=(a117*a002);
   a139=(a139+a140);
-  if (res[0]!=0) res[0][7]=a139;
+  if (hg_res0) hg_res0[7]=a139;
   a140=(a014*a001);
   a141=(a109*a002);
   a140=(a140+a141);
-  if (res[0]!=0) res[0][8]=a140;
+  if (hg_res0) hg_res0[8]=a140;
   a141=(a027*a001);
   a142=(a121*a002);
   a141=(a141+a142);
-  if (res[0]!=0) res[0][9]=a141;
+  if (hg_res0) hg_res0[9]=a141;
   a142=(a123*a001);
   a143=(a129*a002);
   a142=(a142+a143);
-  if (res[0]!=0) res[0][10]=a142;
+  if (hg_res0) hg_res0[10]=a142;
   a143=(a134*a001);
   a144=(a137*a002);
   a143=(a143+a144);
-  if (res[0]!=0) res[0][11]=a143;
+  if (hg_res0) hg_res0[11]=a143;
   a144=(a086*a105);
   a145=(a081*a012);
   a144=(a144-a145);
@@ -2748,7 +2784,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144+a145);
   a145=(a087*a026);
   a144=(a144-a145);
-  if (res[0]!=0) res[0][12]=a144;
+  if (hg_res0) hg_res0[12]=a144;
   a145=(a064*a105);
   a146=(a058*a012);
   a145=(a145-a146);
@@ -2758,7 +2794,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145+a146);
   a146=(a079*a026);
   a145=(a145-a146);
-  if (res[0]!=0) res[0][13]=a145;
+  if (hg_res0) hg_res0[13]=a145;
   a146=casadi_sq(a012);
   a147=casadi_sq(a105);
   a146=(a146+a147);
@@ -2768,7 +2804,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a146+a147);
   a147=casadi_sq(a026);
   a146=(a146+a147);
-  if (res[0]!=0) res[0][14]=a146;
+  if (hg_res0) hg_res0[14]=a146;
   a147=(a111*a012);
   a148=(a108*a105);
   a147=(a147+a148);
@@ -2778,7 +2814,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a148);
   a148=(a119*a026);
   a147=(a147+a148);
-  if (res[0]!=0) res[0][15]=a147;
+  if (hg_res0) hg_res0[15]=a147;
   a148=(a124*a105);
   a149=(a122*a012);
   a148=(a148-a149);
@@ -2788,7 +2824,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=(a148+a149);
   a149=(a127*a026);
   a148=(a148-a149);
-  if (res[0]!=0) res[0][16]=a148;
+  if (hg_res0) hg_res0[16]=a148;
   a149=(a131*a012);
   a150=(a132*a105);
   a149=(a149-a150);
@@ -2798,7 +2834,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a150);
   a150=(a135*a026);
   a149=(a149-a150);
-  if (res[0]!=0) res[0][17]=a149;
+  if (hg_res0) hg_res0[17]=a149;
   a150=(a086*a108);
   a151=(a081*a111);
   a150=(a150-a151);
@@ -2808,7 +2844,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a150=(a150+a151);
   a151=(a087*a119);
   a150=(a150-a151);
-  if (res[0]!=0) res[0][18]=a150;
+  if (hg_res0) hg_res0[18]=a150;
   a151=(a064*a108);
   a152=(a058*a111);
   a151=(a151-a152);
@@ -2818,7 +2854,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a151=(a151+a152);
   a152=(a079*a119);
   a151=(a151-a152);
-  if (res[0]!=0) res[0][19]=a151;
+  if (hg_res0) hg_res0[19]=a151;
   a152=(a012*a111);
   a153=(a105*a108);
   a152=(a152+a153);
@@ -2828,7 +2864,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a152=(a152+a153);
   a153=(a026*a119);
   a152=(a152+a153);
-  if (res[0]!=0) res[0][20]=a152;
+  if (hg_res0) hg_res0[20]=a152;
   a153=casadi_sq(a111);
   a154=casadi_sq(a108);
   a153=(a153+a154);
@@ -2838,7 +2874,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a153=(a153+a154);
   a154=casadi_sq(a119);
   a153=(a153+a154);
-  if (res[0]!=0) res[0][21]=a153;
+  if (hg_res0) hg_res0[21]=a153;
   a154=(a124*a108);
   a155=(a122*a111);
   a154=(a154-a155);
@@ -2848,7 +2884,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a154+a155);
   a155=(a127*a119);
   a154=(a154-a155);
-  if (res[0]!=0) res[0][22]=a154;
+  if (hg_res0) hg_res0[22]=a154;
   a155=(a131*a111);
   a156=(a132*a108);
   a155=(a155-a156);
@@ -2858,7 +2894,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=(a155+a156);
   a156=(a135*a119);
   a155=(a155-a156);
-  if (res[0]!=0) res[0][23]=a155;
+  if (hg_res0) hg_res0[23]=a155;
   a156=(a081*a122);
   a157=(a086*a124);
   a156=(a156+a157);
@@ -2868,7 +2904,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=(a156+a157);
   a157=(a087*a127);
   a156=(a156+a157);
-  if (res[0]!=0) res[0][24]=a156;
+  if (hg_res0) hg_res0[24]=a156;
   a157=(a058*a122);
   a158=(a064*a124);
   a157=(a157+a158);
@@ -2878,7 +2914,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157+a158);
   a158=(a079*a127);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][25]=a157;
+  if (hg_res0) hg_res0[25]=a157;
   a158=(a105*a124);
   a159=(a012*a122);
   a158=(a158-a159);
@@ -2888,7 +2924,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a158=(a158+a159);
   a159=(a026*a127);
   a158=(a158-a159);
-  if (res[0]!=0) res[0][26]=a158;
+  if (hg_res0) hg_res0[26]=a158;
   a159=(a108*a124);
   a160=(a111*a122);
   a159=(a159-a160);
@@ -2898,7 +2934,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a159=(a159+a160);
   a160=(a119*a127);
   a159=(a159-a160);
-  if (res[0]!=0) res[0][27]=a159;
+  if (hg_res0) hg_res0[27]=a159;
   a160=casadi_sq(a122);
   a161=casadi_sq(a124);
   a160=(a160+a161);
@@ -2908,7 +2944,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a160+a161);
   a161=casadi_sq(a127);
   a160=(a160+a161);
-  if (res[0]!=0) res[0][28]=a160;
+  if (hg_res0) hg_res0[28]=a160;
   a161=(a130*a126);
   a162=(a131*a122);
   a163=(a132*a124);
@@ -2918,17 +2954,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a161-a162);
   a162=(a135*a127);
   a161=(a161+a162);
-  if (res[0]!=0) res[0][29]=a161;
+  if (hg_res0) hg_res0[29]=a161;
   a162=0.;
-  if (res[0]!=0) res[0][30]=a162;
-  if (res[0]!=0) res[0][31]=a162;
-  if (res[0]!=0) res[0][32]=a162;
-  if (res[0]!=0) res[0][33]=a162;
-  if (res[0]!=0) res[0][34]=a162;
+  if (hg_res0) hg_res0[30]=a162;
+  if (hg_res0) hg_res0[31]=a162;
+  if (hg_res0) hg_res0[32]=a162;
+  if (hg_res0) hg_res0[33]=a162;
+  if (hg_res0) hg_res0[34]=a162;
   a163=1.;
-  if (res[0]!=0) res[0][35]=a163;
-  a164=arg[5]? arg[5][1] : 0;
-  a165=arg[3]? arg[3][0] : 0;
+  if (hg_res0) hg_res0[35]=a163;
+  a164=hg_arg5[1];
+  a165=hg_arg3[0];
   a164=(a164*a165);
   a166=(a164/a006);
   a166=(a166/a006);
@@ -2937,10 +2973,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a000*a168);
   a000=(a165*a000);
   a167=(a167-a000);
-  a168=arg[1]? arg[1][0] : 0;
+  a168=hg_arg1[0];
   a169=(a009*a168);
   a170=(a020*a169);
-  a171=arg[1]? arg[1][1] : 0;
+  a171=hg_arg1[1];
   a172=(a170*a171);
   a173=9.8100000000000005e+00;
   a174=(a173*a017);
@@ -2985,7 +3021,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(a170+a192);
   a193=(a024*a192);
   a191=(a191+a193);
-  a193=arg[1]? arg[1][2] : 0;
+  a193=hg_arg1[2];
   a194=(a191*a193);
   a185=(a185+a194);
   a195=(a070*a185);
@@ -3056,7 +3092,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a216+a217);
   a217=(a021*a216);
   a215=(a215+a217);
-  a217=arg[1]? arg[1][3] : 0;
+  a217=hg_arg1[3];
   a218=(a203*a217);
   a215=(a215-a218);
   a218=(a038*a215);
@@ -3064,7 +3100,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=(a205+a217);
   a221=(a038*a220);
   a219=(a219+a221);
-  a221=arg[1]? arg[1][4] : 0;
+  a221=hg_arg1[4];
   a222=(a219*a221);
   a218=(a218+a222);
   a222=(a060*a218);
@@ -3105,7 +3141,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a236=(a045*a235);
   a237=(a044*a223);
   a236=(a236+a237);
-  a237=arg[1]? arg[1][5] : 0;
+  a237=hg_arg1[5];
   a238=(a236*a237);
   a225=(a225-a238);
   a238=(a043*a225);
@@ -3603,7 +3639,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217+a250);
   a009=(a009-a217);
   a167=(a167-a009);
-  if (res[1]!=0) res[1][0]=a167;
+  if (hg_res1) hg_res1[0]=a167;
   a166=(a097*a166);
   a217=(a002*a165);
   a096=(a096*a217);
@@ -3640,7 +3676,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037+a018);
   a096=(a096-a037);
   a166=(a166-a096);
-  if (res[1]!=0) res[1][1]=a166;
+  if (hg_res1) hg_res1[1]=a166;
   a037=(a105*a195);
   a018=(a012*a175);
   a037=(a037-a018);
@@ -3668,7 +3704,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a218=(a218+a252);
   a037=(a037-a218);
   a218=(-a037);
-  if (res[1]!=0) res[1][2]=a218;
+  if (hg_res1) hg_res1[2]=a218;
   a218=(a108*a195);
   a252=(a111*a175);
   a218=(a218-a252);
@@ -3689,7 +3725,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a010=(a010+a106);
   a218=(a218-a010);
   a010=(-a218);
-  if (res[1]!=0) res[1][3]=a010;
+  if (hg_res1) hg_res1[3]=a010;
   a010=(a122*a175);
   a106=(a124*a195);
   a010=(a010+a106);
@@ -3706,7 +3742,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011+a039);
   a010=(a010-a011);
   a011=(-a010);
-  if (res[1]!=0) res[1][4]=a011;
+  if (hg_res1) hg_res1[4]=a011;
   a179=(a179/a065);
   a175=(a131*a175);
   a179=(a179-a175);
@@ -3725,84 +3761,84 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075-a078);
   a179=(a179-a075);
   a075=(-a179);
-  if (res[1]!=0) res[1][5]=a075;
+  if (hg_res1) hg_res1[5]=a075;
   a075=(a061*a099);
   a113=(a113*a080);
   a075=(a075+a113);
   a113=(a075*a004);
   a113=(a003+a113);
-  if (res[2]!=0) res[2][0]=a113;
+  if (hg_res2) hg_res2[0]=a113;
   a113=(a098*a099);
   a078=(a117*a080);
   a113=(a113+a078);
   a078=(a113*a004);
   a078=(a097+a078);
-  if (res[2]!=0) res[2][1]=a078;
+  if (hg_res2) hg_res2[1]=a078;
   a078=(a110*a004);
-  if (res[2]!=0) res[2][2]=a078;
+  if (hg_res2) hg_res2[2]=a078;
   a078=(a120*a004);
-  if (res[2]!=0) res[2][3]=a078;
+  if (hg_res2) hg_res2[3]=a078;
   a078=(a128*a004);
-  if (res[2]!=0) res[2][4]=a078;
+  if (hg_res2) hg_res2[4]=a078;
   a078=(a136*a004);
-  if (res[2]!=0) res[2][5]=a078;
-  if (res[2]!=0) res[2][6]=a138;
-  if (res[2]!=0) res[2][7]=a139;
-  if (res[2]!=0) res[2][8]=a140;
-  if (res[2]!=0) res[2][9]=a141;
-  if (res[2]!=0) res[2][10]=a142;
-  if (res[2]!=0) res[2][11]=a143;
-  if (res[2]!=0) res[2][12]=a144;
-  if (res[2]!=0) res[2][13]=a145;
-  if (res[2]!=0) res[2][14]=a146;
-  if (res[2]!=0) res[2][15]=a147;
-  if (res[2]!=0) res[2][16]=a148;
-  if (res[2]!=0) res[2][17]=a149;
-  if (res[2]!=0) res[2][18]=a150;
-  if (res[2]!=0) res[2][19]=a151;
-  if (res[2]!=0) res[2][20]=a152;
-  if (res[2]!=0) res[2][21]=a153;
-  if (res[2]!=0) res[2][22]=a154;
-  if (res[2]!=0) res[2][23]=a155;
-  if (res[2]!=0) res[2][24]=a156;
-  if (res[2]!=0) res[2][25]=a157;
-  if (res[2]!=0) res[2][26]=a158;
-  if (res[2]!=0) res[2][27]=a159;
-  if (res[2]!=0) res[2][28]=a160;
-  if (res[2]!=0) res[2][29]=a161;
-  if (res[2]!=0) res[2][30]=a162;
-  if (res[2]!=0) res[2][31]=a162;
-  if (res[2]!=0) res[2][32]=a162;
-  if (res[2]!=0) res[2][33]=a162;
-  if (res[2]!=0) res[2][34]=a162;
-  if (res[2]!=0) res[2][35]=a163;
+  if (hg_res2) hg_res2[5]=a078;
+  if (hg_res2) hg_res2[6]=a138;
+  if (hg_res2) hg_res2[7]=a139;
+  if (hg_res2) hg_res2[8]=a140;
+  if (hg_res2) hg_res2[9]=a141;
+  if (hg_res2) hg_res2[10]=a142;
+  if (hg_res2) hg_res2[11]=a143;
+  if (hg_res2) hg_res2[12]=a144;
+  if (hg_res2) hg_res2[13]=a145;
+  if (hg_res2) hg_res2[14]=a146;
+  if (hg_res2) hg_res2[15]=a147;
+  if (hg_res2) hg_res2[16]=a148;
+  if (hg_res2) hg_res2[17]=a149;
+  if (hg_res2) hg_res2[18]=a150;
+  if (hg_res2) hg_res2[19]=a151;
+  if (hg_res2) hg_res2[20]=a152;
+  if (hg_res2) hg_res2[21]=a153;
+  if (hg_res2) hg_res2[22]=a154;
+  if (hg_res2) hg_res2[23]=a155;
+  if (hg_res2) hg_res2[24]=a156;
+  if (hg_res2) hg_res2[25]=a157;
+  if (hg_res2) hg_res2[26]=a158;
+  if (hg_res2) hg_res2[27]=a159;
+  if (hg_res2) hg_res2[28]=a160;
+  if (hg_res2) hg_res2[29]=a161;
+  if (hg_res2) hg_res2[30]=a162;
+  if (hg_res2) hg_res2[31]=a162;
+  if (hg_res2) hg_res2[32]=a162;
+  if (hg_res2) hg_res2[33]=a162;
+  if (hg_res2) hg_res2[34]=a162;
+  if (hg_res2) hg_res2[35]=a163;
   a000=(a000+a009);
   a075=(a075*a164);
   a000=(a000+a075);
   a000=(-a000);
-  if (res[3]!=0) res[3][0]=a000;
+  if (hg_res3) hg_res3[0]=a000;
   a165=(a165-a096);
   a113=(a113*a164);
   a165=(a165-a113);
-  if (res[3]!=0) res[3][1]=a165;
+  if (hg_res3) hg_res3[1]=a165;
   a165=(a110*a164);
   a165=(a037+a165);
   a165=(-a165);
-  if (res[3]!=0) res[3][2]=a165;
+  if (hg_res3) hg_res3[2]=a165;
   a165=(a120*a164);
   a165=(a218+a165);
   a165=(-a165);
-  if (res[3]!=0) res[3][3]=a165;
+  if (hg_res3) hg_res3[3]=a165;
   a165=(a128*a164);
   a165=(a010+a165);
   a165=(-a165);
-  if (res[3]!=0) res[3][4]=a165;
+  if (hg_res3) hg_res3[4]=a165;
   a136=(a136*a164);
   a136=(a179+a136);
   a136=(-a136);
-  if (res[3]!=0) res[3][5]=a136;
-  a136=arg[4]? arg[4][1] : 0;
-  a165=arg[4]? arg[4][0] : 0;
+  if (hg_res3) hg_res3[5]=a136;
+  a136=hg_arg4[1];
+  a165=hg_arg4[0];
   a165=(a165/a065);
   a084=(a084*a165);
   a136=(a136-a084);
@@ -3810,7 +3846,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081*a136);
   a066=(a066*a165);
   a081=(a081-a066);
-  a066=arg[4]? arg[4][2] : 0;
+  a066=hg_arg4[2];
   a083=(a083*a165);
   a068=(a068*a136);
   a083=(a083+a068);
@@ -3818,7 +3854,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066/a073);
   a086=(a086*a066);
   a081=(a081+a086);
-  a086=arg[4]? arg[4][3] : 0;
+  a086=hg_arg4[3];
   a074=(a074*a165);
   a069=(a069*a136);
   a074=(a074+a069);
@@ -3828,7 +3864,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=(a086/a071);
   a076=(a076*a086);
   a081=(a081+a076);
-  a076=arg[4]? arg[4][4] : 0;
+  a076=hg_arg4[4];
   a057=(a057*a165);
   a056=(a056*a136);
   a057=(a057+a056);
@@ -3840,7 +3876,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a076=(a076/a049);
   a053=(a053*a076);
   a081=(a081+a053);
-  a053=arg[4]? arg[4][5] : 0;
+  a053=hg_arg4[5];
   a091=(a091*a165);
   a089=(a089*a136);
   a091=(a091+a089);
@@ -4028,11 +4064,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100+a128);
   a081=(a081-a100);
   a081=(a081/a079);
-  if (res[4]!=0) res[4][0]=a081;
-  if (res[5]!=0) res[5][0]=a167;
-  if (res[5]!=0) res[5][1]=a105;
-  if (res[5]!=0) res[5][2]=a108;
-  if (res[5]!=0) res[5][3]=a122;
+  if (hg_res4) hg_res4[0]=a081;
+  if (hg_res5) hg_res5[0]=a167;
+  if (hg_res5) hg_res5[1]=a105;
+  if (hg_res5) hg_res5[2]=a108;
+  if (hg_res5) hg_res5[3]=a122;
   a165=(a165/a065);
   a136=(a131*a136);
   a165=(a165-a136);
@@ -4061,7 +4097,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a161*a122);
   a179=(a179+a122);
   a165=(a165-a179);
-  if (res[6]!=0) res[6][0]=a165;
+  if (hg_res6) hg_res6[0]=a165;
   a003=(a003*a099);
   a097=(a097*a080);
   a003=(a003+a097);
@@ -4069,7 +4105,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=(a003-a164);
   a003=(a003/a006);
   a003=(a003/a006);
-  if (res[7]!=0) res[7][0]=a003;
+  if (hg_res7) hg_res7[0]=a003;
   a003=casadi_fabs(a032);
   a059=casadi_fabs(a059);
   a003=casadi_fmax(a003,a059);
@@ -4257,7 +4293,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=casadi_fmin(a112,a010);
   a032=casadi_fmin(a032,a112);
   a032=casadi_fmin(a032,a163);
-  if (res[8]!=0) res[8][0]=a032;
+  if (hg_res8) hg_res8[0]=a032;
   return 0;
 }
 
@@ -4361,6 +4397,15 @@ CASADI_SYMBOL_EXPORT int ur5_crank_coupled_dynamics_work_bytes(casadi_int *sz_ar
 
 /* ur5_crank_filter_measures:(s[2],v_m[6],F_m[6],W[6x6])->(s_dot[2],lambda[5],residual_v,residual_F,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -4372,58 +4417,58 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a084, a085, a086, a087, a088, a089, a090, a091, a092, a093, a094, a095;
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108, a109, a110, a111, a112;
-  a000=arg[3]? arg[3][0] : 0;
+  a000=hg_arg3[0];
   a001=-1.2000000000000000e-01;
-  a002=arg[0]? arg[0][0] : 0;
+  a002=hg_arg0[0];
   a003=sin(a002);
   a001=(a001*a003);
   a004=(a000*a001);
-  a005=arg[3]? arg[3][6] : 0;
+  a005=hg_arg3[6];
   a006=1.2000000000000000e-01;
   a002=cos(a002);
   a006=(a006*a002);
   a007=(a005*a006);
   a004=(a004+a007);
-  a007=arg[1]? arg[1][0] : 0;
+  a007=hg_arg1[0];
   a008=(a004*a007);
-  a009=arg[3]? arg[3][1] : 0;
+  a009=hg_arg3[1];
   a010=(a009*a001);
-  a011=arg[3]? arg[3][7] : 0;
+  a011=hg_arg3[7];
   a012=(a011*a006);
   a010=(a010+a012);
-  a012=arg[1]? arg[1][1] : 0;
+  a012=hg_arg1[1];
   a013=(a010*a012);
   a008=(a008+a013);
-  a013=arg[3]? arg[3][2] : 0;
+  a013=hg_arg3[2];
   a014=(a013*a001);
-  a015=arg[3]? arg[3][8] : 0;
+  a015=hg_arg3[8];
   a016=(a015*a006);
   a014=(a014+a016);
-  a016=arg[1]? arg[1][2] : 0;
+  a016=hg_arg1[2];
   a014=(a014*a016);
   a008=(a008+a014);
-  a014=arg[3]? arg[3][3] : 0;
+  a014=hg_arg3[3];
   a017=(a014*a001);
-  a018=arg[3]? arg[3][9] : 0;
+  a018=hg_arg3[9];
   a019=(a018*a006);
   a017=(a017+a019);
-  a019=arg[1]? arg[1][3] : 0;
+  a019=hg_arg1[3];
   a017=(a017*a019);
   a008=(a008+a017);
-  a017=arg[3]? arg[3][4] : 0;
+  a017=hg_arg3[4];
   a020=(a017*a001);
-  a021=arg[3]? arg[3][10] : 0;
+  a021=hg_arg3[10];
   a022=(a021*a006);
   a020=(a020+a022);
-  a022=arg[1]? arg[1][4] : 0;
+  a022=hg_arg1[4];
   a020=(a020*a022);
   a008=(a008+a020);
-  a020=arg[3]? arg[3][5] : 0;
+  a020=hg_arg3[5];
   a023=(a020*a001);
-  a024=arg[3]? arg[3][11] : 0;
+  a024=hg_arg3[11];
   a025=(a024*a006);
   a023=(a023+a025);
-  a025=arg[1]? arg[1][5] : 0;
+  a025=hg_arg1[5];
   a026=(a023*a025);
   a008=(a008+a026);
   a004=(a001*a004);
@@ -4434,21 +4479,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=sqrt(a026);
   a008=(a008/a026);
   a023=(a023/a026);
-  a027=arg[3]? arg[3][30] : 0;
+  a027=hg_arg3[30];
   a028=(a027*a007);
-  a029=arg[3]? arg[3][31] : 0;
+  a029=hg_arg3[31];
   a030=(a029*a012);
   a028=(a028+a030);
-  a030=arg[3]? arg[3][32] : 0;
+  a030=hg_arg3[32];
   a031=(a030*a016);
   a028=(a028+a031);
-  a031=arg[3]? arg[3][33] : 0;
+  a031=hg_arg3[33];
   a032=(a031*a019);
   a028=(a028+a032);
-  a032=arg[3]? arg[3][34] : 0;
+  a032=hg_arg3[34];
   a033=(a032*a022);
   a028=(a028+a033);
-  a033=arg[3]? arg[3][35] : 0;
+  a033=hg_arg3[35];
   a034=(a033*a025);
   a028=(a028+a034);
   a035=(a023*a008);
@@ -4462,8 +4507,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023*a028);
   a008=(a008-a023);
   a008=(a008/a026);
-  if (res[0]!=0) res[0][0]=a008;
-  if (res[0]!=0) res[0][1]=a028;
+  if (hg_res0) hg_res0[0]=a008;
+  if (hg_res0) hg_res0[1]=a028;
   a026=casadi_sq(a001);
   a023=casadi_sq(a006);
   a026=(a026+a023);
@@ -4488,7 +4533,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a043*a039);
   a044=(a021-a044);
   a044=(a044/a042);
-  a045=arg[3]? arg[3][29] : 0;
+  a045=hg_arg3[29];
   a046=(a020/a037);
   a047=(a046*a043);
   a048=(a046*a039);
@@ -4496,7 +4541,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a048/a042);
   a049=(a048*a044);
   a047=(a047+a049);
-  a049=arg[3]? arg[3][17] : 0;
+  a049=hg_arg3[17];
   a050=(a013/a037);
   a051=(a046*a050);
   a052=(a050*a039);
@@ -4505,7 +4550,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a048*a052);
   a051=(a051+a053);
   a051=(a049-a051);
-  a053=arg[3]? arg[3][14] : 0;
+  a053=hg_arg3[14];
   a054=casadi_sq(a050);
   a055=casadi_sq(a052);
   a054=(a054+a055);
@@ -4513,7 +4558,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=casadi_fmax(a054,a010);
   a055=sqrt(a055);
   a051=(a051/a055);
-  a056=arg[3]? arg[3][16] : 0;
+  a056=hg_arg3[16];
   a057=(a043*a050);
   a058=(a044*a052);
   a057=(a057+a058);
@@ -4521,7 +4566,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a057/a055);
   a058=(a051*a057);
   a047=(a047+a058);
-  a058=arg[3]? arg[3][23] : 0;
+  a058=hg_arg3[23];
   a059=(a014/a037);
   a060=(a046*a059);
   a061=(a059*a039);
@@ -4529,7 +4574,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a061/a042);
   a062=(a048*a061);
   a060=(a060+a062);
-  a062=arg[3]? arg[3][15] : 0;
+  a062=hg_arg3[15];
   a063=(a059*a050);
   a064=(a061*a052);
   a063=(a063+a064);
@@ -4538,7 +4583,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a051*a063);
   a060=(a060+a064);
   a060=(a058-a060);
-  a064=arg[3]? arg[3][21] : 0;
+  a064=hg_arg3[21];
   a065=casadi_sq(a059);
   a066=casadi_sq(a061);
   a065=(a065+a066);
@@ -4548,7 +4593,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=casadi_fmax(a065,a010);
   a066=sqrt(a066);
   a060=(a060/a066);
-  a067=arg[3]? arg[3][22] : 0;
+  a067=hg_arg3[22];
   a068=(a043*a059);
   a069=(a044*a061);
   a068=(a068+a069);
@@ -4559,7 +4604,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a060*a068);
   a047=(a047+a069);
   a047=(a045-a047);
-  a069=arg[3]? arg[3][28] : 0;
+  a069=hg_arg3[28];
   a070=casadi_sq(a043);
   a071=casadi_sq(a044);
   a070=(a070+a071);
@@ -4647,21 +4692,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075-a079);
   a038=(a038-a075);
   a038=(a038/a037);
-  a075=arg[2]? arg[2][0] : 0;
+  a075=hg_arg2[0];
   a079=(a038*a075);
-  a080=arg[2]? arg[2][1] : 0;
+  a080=hg_arg2[1];
   a081=(a023*a080);
   a079=(a079+a081);
-  a081=arg[2]? arg[2][2] : 0;
+  a081=hg_arg2[2];
   a082=(a073*a081);
   a079=(a079-a082);
-  a082=arg[2]? arg[2][3] : 0;
+  a082=hg_arg2[3];
   a083=(a074*a082);
   a079=(a079-a083);
-  a083=arg[2]? arg[2][4] : 0;
+  a083=hg_arg2[4];
   a084=(a078*a083);
   a079=(a079+a084);
-  a084=arg[2]? arg[2][5] : 0;
+  a084=hg_arg2[5];
   a072=(a072*a084);
   a079=(a079-a072);
   a072=(a036*a038);
@@ -5017,11 +5062,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(a038+a078);
   a079=(a079-a038);
   a079=(a079/a085);
-  if (res[1]!=0) res[1][0]=a079;
-  if (res[1]!=0) res[1][1]=a090;
-  if (res[1]!=0) res[1][2]=a095;
-  if (res[1]!=0) res[1][3]=a107;
-  if (res[1]!=0) res[1][4]=a100;
+  if (hg_res1) hg_res1[0]=a079;
+  if (hg_res1) hg_res1[1]=a090;
+  if (hg_res1) hg_res1[2]=a095;
+  if (hg_res1) hg_res1[3]=a107;
+  if (hg_res1) hg_res1[4]=a100;
   a001=(a001*a008);
   a001=(a007-a001);
   a085=(a000*a001);
@@ -5029,13 +5074,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a006=(a012-a006);
   a008=(a005*a006);
   a085=(a085+a008);
-  a008=arg[3]? arg[3][12] : 0;
+  a008=hg_arg3[12];
   a008=(a008*a016);
   a085=(a085+a008);
-  a038=arg[3]? arg[3][18] : 0;
+  a038=hg_arg3[18];
   a038=(a038*a019);
   a085=(a085+a038);
-  a078=arg[3]? arg[3][24] : 0;
+  a078=hg_arg3[24];
   a078=(a078*a022);
   a085=(a085+a078);
   a028=(a025-a028);
@@ -5045,13 +5090,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=(a009*a001);
   a073=(a011*a006);
   a074=(a074+a073);
-  a073=arg[3]? arg[3][13] : 0;
+  a073=hg_arg3[13];
   a073=(a073*a016);
   a074=(a074+a073);
-  a087=arg[3]? arg[3][19] : 0;
+  a087=hg_arg3[19];
   a087=(a087*a019);
   a074=(a074+a087);
-  a092=arg[3]? arg[3][25] : 0;
+  a092=hg_arg3[25];
   a092=(a092*a022);
   a074=(a074+a092);
   a091=(a029*a028);
@@ -5063,10 +5108,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=(a074+a091);
   a091=(a053*a016);
   a074=(a074+a091);
-  a104=arg[3]? arg[3][20] : 0;
+  a104=hg_arg3[20];
   a104=(a104*a019);
   a074=(a074+a104);
-  a097=arg[3]? arg[3][26] : 0;
+  a097=hg_arg3[26];
   a097=(a097*a022);
   a074=(a074+a097);
   a096=(a030*a028);
@@ -5080,7 +5125,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=(a074+a062);
   a096=(a064*a019);
   a074=(a074+a096);
-  a094=arg[3]? arg[3][27] : 0;
+  a094=hg_arg3[27];
   a094=(a094*a022);
   a074=(a074+a094);
   a106=(a031*a028);
@@ -5175,7 +5220,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=sqrt(a028);
   a028=casadi_fmax(a028,a010);
   a085=(a085/a028);
-  if (res[2]!=0) res[2][0]=a085;
+  if (hg_res2) hg_res2[0]=a085;
   a036=(a036*a079);
   a002=(a002*a090);
   a036=(a036+a002);
@@ -5357,7 +5402,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=sqrt(a075);
   a075=casadi_fmax(a075,a010);
   a036=(a036/a075);
-  if (res[3]!=0) res[3][0]=a036;
+  if (hg_res3) hg_res3[0]=a036;
   a036=casadi_fabs(a026);
   a075=1.;
   a084=casadi_fmax(a036,a075);
@@ -5420,7 +5465,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099/a000);
   a072=casadi_fmin(a072,a099);
   a095=casadi_fmin(a095,a072);
-  if (res[4]!=0) res[4][0]=a095;
+  if (hg_res4) hg_res4[0]=a095;
   return 0;
 }
 
@@ -5512,6 +5557,17 @@ CASADI_SYMBOL_EXPORT int ur5_crank_filter_measures_work_bytes(casadi_int *sz_arg
 
 /* ur5_crank_environment_coordinates:(q[6],q_dot[6],s_guess[2],A[6])->(s[2],p[6],v[6],residual,iterations,converged,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5520,14 +5576,14 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[3]? arg[3][1] : 0;
+  a00=hg_arg2[0];
+  a01=hg_arg3[1];
   a02=1.2000000000000000e-01;
   a03=cos(a00);
   a03=(a02*a03);
   a04=(a01*a03);
   a05=1.3585000000000000e-01;
-  a06=arg[0]? arg[0][0] : 0;
+  a06=hg_arg0[0];
   a07=cos(a06);
   a08=(a05*a07);
   a09=-1.1970000000000000e-01;
@@ -5535,7 +5591,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=4.2499999999999999e-01;
   a06=sin(a06);
   a12=4.8966386501092529e-12;
-  a13=arg[0]? arg[0][1] : 0;
+  a13=hg_arg0[1];
   a14=sin(a13);
   a15=(a12*a14);
   a13=cos(a13);
@@ -5548,7 +5604,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a12*a13);
   a19=(a19-a14);
   a14=(a06*a19);
-  a20=arg[0]? arg[0][2] : 0;
+  a20=hg_arg0[2];
   a21=sin(a20);
   a22=(a14*a21);
   a20=cos(a20);
@@ -5563,7 +5619,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a14*a20);
   a17=(a17*a21);
   a14=(a14-a17);
-  a17=arg[0]? arg[0][3] : 0;
+  a17=hg_arg0[3];
   a27=sin(a17);
   a28=(a12*a27);
   a17=cos(a17);
@@ -5576,7 +5632,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a26*a30);
   a27=(a25+a27);
   a32=8.2299999999999998e-02;
-  a33=arg[0]? arg[0][4] : 0;
+  a33=hg_arg0[4];
   a34=cos(a33);
   a35=(a07*a34);
   a14=(a14*a31);
@@ -5594,7 +5650,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a28+a36);
   a37=(a27-a37);
   a37=(a04*a37);
-  a38=arg[3]? arg[3][0] : 0;
+  a38=hg_arg3[0];
   a39=(a38*a28);
   a16=(a07*a16);
   a40=(a11*a16);
@@ -5829,13 +5885,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a63=(a63/a04);
   a63=(a63/a04);
   a00=(a00+a63);
-  if (res[0]!=0) res[0][0]=a00;
-  a04=arg[2]? arg[2][1] : 0;
-  a39=arg[3]? arg[3][5] : 0;
+  if (hg_res0) hg_res0[0]=a00;
+  a04=hg_arg2[1];
+  a39=hg_arg3[5];
   a14=(a14*a34);
   a64=(a07*a33);
   a14=(a14+a64);
-  a64=arg[0]? arg[0][5] : 0;
+  a64=hg_arg0[5];
   a65=cos(a64);
   a14=(a14*a65);
   a64=sin(a64);
@@ -5941,9 +5997,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a77=(a77/a66);
   a77=(a77/a66);
   a04=(a04+a77);
-  if (res[0]!=0) res[0][1]=a04;
-  if (res[1]!=0) res[1][0]=a44;
-  if (res[1]!=0) res[1][1]=a27;
+  if (hg_res0) hg_res0[1]=a04;
+  if (hg_res1) hg_res1[0]=a44;
+  if (hg_res1) hg_res1[1]=a27;
   a66=8.9159000000000002e-02;
   a11=(a11*a19);
   a11=(a66+a11);
@@ -5967,7 +6023,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a33=(a13*a33);
   a32=(a32*a33);
   a26=(a26+a32);
-  if (res[1]!=0) res[1][2]=a26;
+  if (hg_res1) hg_res1[2]=a26;
   a68=(a12*a33);
   a17=(a15*a65);
   a13=(a13*a34);
@@ -5977,7 +6033,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12*a17);
   a12=(a33+a12);
   a17=atan2(a68,a12);
-  if (res[1]!=0) res[1][3]=a17;
+  if (hg_res1) hg_res1[3]=a17;
   a13=(a13*a65);
   a64=(a15*a64);
   a13=(a13+a64);
@@ -5986,39 +6042,39 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a68=(a68+a12);
   a68=sqrt(a68);
   a13=atan2(a13,a68);
-  if (res[1]!=0) res[1][4]=a13;
-  if (res[1]!=0) res[1][5]=a14;
+  if (hg_res1) hg_res1[4]=a13;
+  if (hg_res1) hg_res1[5]=a14;
   a66=(a26-a66);
   a68=(a07*a66);
-  a12=arg[1]? arg[1][1] : 0;
+  a12=hg_arg1[1];
   a68=(a68*a12);
-  a64=arg[1]? arg[1][0] : 0;
+  a64=hg_arg1[0];
   a65=(a27*a64);
   a68=(a68-a65);
   a11=(a26-a11);
   a65=(a07*a11);
-  a34=arg[1]? arg[1][2] : 0;
+  a34=hg_arg1[2];
   a65=(a65*a34);
   a68=(a68+a65);
   a18=(a26-a18);
   a65=(a07*a18);
-  a31=arg[1]? arg[1][3] : 0;
+  a31=hg_arg1[3];
   a65=(a65*a31);
   a68=(a68+a65);
   a65=(a30*a18);
   a25=(a27-a25);
   a29=(a15*a25);
   a65=(a65-a29);
-  a29=arg[1]? arg[1][4] : 0;
+  a29=hg_arg1[4];
   a65=(a65*a29);
   a68=(a68+a65);
   a65=(a35*a32);
   a19=(a33*a22);
   a65=(a65-a19);
-  a19=arg[1]? arg[1][5] : 0;
+  a19=hg_arg1[5];
   a65=(a65*a19);
   a68=(a68+a65);
-  if (res[2]!=0) res[2][0]=a68;
+  if (hg_res2) hg_res2[0]=a68;
   a68=(a44*a64);
   a66=(a06*a66);
   a66=(a66*a12);
@@ -6041,7 +6097,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=(a11+a32);
   a11=(a11*a19);
   a68=(a68+a11);
-  if (res[2]!=0) res[2][1]=a68;
+  if (hg_res2) hg_res2[1]=a68;
   a25=(a16*a25);
   a24=(a30*a24);
   a25=(a25-a24);
@@ -6072,7 +6128,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22+a43);
   a22=(a22*a19);
   a25=(a25-a22);
-  if (res[2]!=0) res[2][2]=a25;
+  if (hg_res2) hg_res2[2]=a25;
   a16=(a16*a29);
   a25=(a06*a12);
   a22=(a06*a34);
@@ -6082,7 +6138,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16-a25);
   a41=(a41*a19);
   a16=(a16-a41);
-  if (res[2]!=0) res[2][3]=a16;
+  if (hg_res2) hg_res2[3]=a16;
   a12=(a07*a12);
   a34=(a07*a34);
   a12=(a12+a34);
@@ -6092,12 +6148,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a12=(a12+a30);
   a35=(a35*a19);
   a12=(a12+a35);
-  if (res[2]!=0) res[2][4]=a12;
+  if (hg_res2) hg_res2[4]=a12;
   a15=(a15*a29);
   a64=(a64+a15);
   a33=(a33*a19);
   a64=(a64+a33);
-  if (res[2]!=0) res[2][5]=a64;
+  if (hg_res2) hg_res2[5]=a64;
   a64=cos(a00);
   a64=(a02*a64);
   a64=(a64+a45);
@@ -6113,7 +6169,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a44=(a44+a27);
   a27=2.7470800000000001e-01;
   a26=(a26-a27);
-  a27=arg[3]? arg[3][2] : 0;
+  a27=hg_arg3[2];
   a27=(a27*a26);
   a26=(a26*a27);
   a44=(a44+a26);
@@ -6122,14 +6178,14 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=sin(a17);
   a17=cos(a17);
   a26=atan2(a26,a17);
-  a17=arg[3]? arg[3][3] : 0;
+  a17=hg_arg3[3];
   a17=(a17*a26);
   a26=(a26*a17);
   a44=(a44+a26);
   a26=sin(a13);
   a13=cos(a13);
   a26=atan2(a26,a13);
-  a13=arg[3]? arg[3][4] : 0;
+  a13=hg_arg3[4];
   a13=(a13*a26);
   a26=(a26*a13);
   a44=(a44+a26);
@@ -6142,7 +6198,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a14);
   a44=(a44+a04);
   a44=sqrt(a44);
-  if (res[3]!=0) res[3][0]=a44;
+  if (hg_res3) hg_res3[0]=a44;
   a44=1.0000000000000000e-10;
   a04=0.;
   a37=casadi_fabs(a37);
@@ -6215,10 +6271,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a77=(a44<a04);
   a77=(a77?a67:0);
   a37=(a37+a77);
-  if (res[4]!=0) res[4][0]=a37;
+  if (hg_res4) hg_res4[0]=a37;
   a04=(a04<=a44);
   a04=(a04?a67:0);
-  if (res[5]!=0) res[5][0]=a04;
+  if (hg_res5) hg_res5[0]=a04;
   a04=casadi_fabs(a28);
   a67=casadi_fabs(a39);
   a04=casadi_fmax(a04,a67);
@@ -6289,7 +6345,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a39=(a39/a60);
   a62=casadi_fmin(a62,a39);
   a28=casadi_fmin(a28,a62);
-  if (res[6]!=0) res[6][0]=a28;
+  if (hg_res6) hg_res6[0]=a28;
   return 0;
 }
 
@@ -6385,6 +6441,31 @@ CASADI_SYMBOL_EXPORT int ur5_crank_environment_coordinates_work_bytes(casadi_int
 
 /* ur5_crank_force_control:(q[6],q_dot[6],s[2],s_dot[2],lambda_m[5],env_params[2],s_K_des,s_dot_K_des,s_ddot_K_des,K_P,K_V,lambda_A_des,K_FA,lambda_R_des[4],K_FR[4x4],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],a_K_ref,lambda_A_ref,s_ddot_D,lambda_R_ref[4],e_K,pivot_ratio) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  const casadi_real* hg_arg13 = arg[13] ? arg[13] : hybridgen_zeros;
+  const casadi_real* hg_arg14 = arg[14] ? arg[14] : hybridgen_zeros;
+  const casadi_real* hg_arg15 = arg[15] ? arg[15] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -6409,10 +6490,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a240, a241, a242, a243, a244, a245, a246, a247, a248, a249, a250, a251;
   casadi_real a252, a253, a254, a255, a256, a257;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -6430,7 +6511,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a005=(a002*a014);
-  a015=arg[0]? arg[0][2] : 0;
+  a015=hg_arg0[2];
   a016=sin(a015);
   a017=(a005*a016);
   a015=cos(a015);
@@ -6445,7 +6526,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005*a015);
   a008=(a008*a016);
   a005=(a005-a008);
-  a008=arg[0]? arg[0][3] : 0;
+  a008=hg_arg0[3];
   a022=sin(a008);
   a023=(a003*a022);
   a008=cos(a008);
@@ -6462,7 +6543,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a023);
   a017=(a017*a008);
   a005=(a005-a017);
-  a017=arg[0]? arg[0][4] : 0;
+  a017=hg_arg0[4];
   a023=sin(a017);
   a028=(a005*a023);
   a017=cos(a017);
@@ -6471,13 +6552,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a027*a028);
   a029=(a022-a029);
   a030=1.2000000000000000e-01;
-  a031=arg[2]? arg[2][0] : 0;
+  a031=hg_arg2[0];
   a032=cos(a031);
   a033=(a030*a032);
   a034=-1.2000000000000000e-01;
   a031=sin(a031);
   a035=(a034*a031);
-  a036=arg[5]? arg[5][0] : 0;
+  a036=hg_arg5[0];
   a037=HYBRIDGEN_FLOOR;
   a038=casadi_fmax(a036,a037);
   a038=sqrt(a038);
@@ -6510,7 +6591,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a046-a041);
   a048=(a001*a041);
   a049=3.3821999999999998e-02;
-  a050=arg[0]? arg[0][5] : 0;
+  a050=hg_arg0[5];
   a051=cos(a050);
   a052=(a049*a051);
   a050=sin(a050);
@@ -7024,9 +7105,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=sqrt(a120);
   a121=(a035/a120);
   a121=(a121/a120);
-  a122=arg[11]? arg[11][0] : 0;
-  a123=arg[12]? arg[12][0] : 0;
-  a124=arg[4]? arg[4][0] : 0;
+  a122=hg_arg11[0];
+  a123=hg_arg12[0];
+  a124=hg_arg4[0];
   a124=(a122-a124);
   a123=(a123*a124);
   a122=(a122+a123);
@@ -7052,26 +7133,26 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a128*a122);
   a129=(a126*a120);
   a124=(a124+a129);
-  a129=arg[13]? arg[13][0] : 0;
-  a130=arg[14]? arg[14][0] : 0;
-  a131=arg[4]? arg[4][1] : 0;
+  a129=hg_arg13[0];
+  a130=hg_arg14[0];
+  a131=hg_arg4[1];
   a131=(a129-a131);
   a130=(a130*a131);
-  a132=arg[14]? arg[14][4] : 0;
-  a133=arg[13]? arg[13][1] : 0;
-  a134=arg[4]? arg[4][2] : 0;
+  a132=hg_arg14[4];
+  a133=hg_arg13[1];
+  a134=hg_arg4[2];
   a134=(a133-a134);
   a132=(a132*a134);
   a130=(a130+a132);
-  a132=arg[14]? arg[14][8] : 0;
-  a135=arg[13]? arg[13][2] : 0;
-  a136=arg[4]? arg[4][3] : 0;
+  a132=hg_arg14[8];
+  a135=hg_arg13[2];
+  a136=hg_arg4[3];
   a136=(a135-a136);
   a132=(a132*a136);
   a130=(a130+a132);
-  a132=arg[14]? arg[14][12] : 0;
-  a137=arg[13]? arg[13][3] : 0;
-  a138=arg[4]? arg[4][4] : 0;
+  a132=hg_arg14[12];
+  a137=hg_arg13[3];
+  a138=hg_arg4[4];
   a138=(a137-a138);
   a132=(a132*a138);
   a130=(a130+a132);
@@ -7136,15 +7217,15 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022/a117);
   a141=(a110*a022);
   a009=(a009-a141);
-  a141=arg[14]? arg[14][1] : 0;
+  a141=hg_arg14[1];
   a141=(a141*a131);
-  a142=arg[14]? arg[14][5] : 0;
+  a142=hg_arg14[5];
   a142=(a142*a134);
   a141=(a141+a142);
-  a142=arg[14]? arg[14][9] : 0;
+  a142=hg_arg14[9];
   a142=(a142*a136);
   a141=(a141+a142);
-  a142=arg[14]? arg[14][13] : 0;
+  a142=hg_arg14[13];
   a142=(a142*a138);
   a141=(a141+a142);
   a133=(a133+a141);
@@ -7184,15 +7265,15 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145/a117);
   a146=(a110*a145);
   a142=(a142-a146);
-  a146=arg[14]? arg[14][2] : 0;
+  a146=hg_arg14[2];
   a146=(a146*a131);
-  a147=arg[14]? arg[14][6] : 0;
+  a147=hg_arg14[6];
   a147=(a147*a134);
   a146=(a146+a147);
-  a147=arg[14]? arg[14][10] : 0;
+  a147=hg_arg14[10];
   a147=(a147*a136);
   a146=(a146+a147);
-  a147=arg[14]? arg[14][14] : 0;
+  a147=hg_arg14[14];
   a147=(a147*a138);
   a146=(a146+a147);
   a135=(a135+a146);
@@ -7232,23 +7313,23 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a150=(a150/a117);
   a151=(a110*a150);
   a146=(a146+a151);
-  a151=arg[14]? arg[14][3] : 0;
+  a151=hg_arg14[3];
   a151=(a151*a131);
-  a131=arg[14]? arg[14][7] : 0;
+  a131=hg_arg14[7];
   a131=(a131*a134);
   a151=(a151+a131);
-  a131=arg[14]? arg[14][11] : 0;
+  a131=hg_arg14[11];
   a131=(a131*a136);
   a151=(a151+a131);
-  a131=arg[14]? arg[14][15] : 0;
+  a131=hg_arg14[15];
   a131=(a131*a138);
   a151=(a151+a131);
   a137=(a137+a151);
   a146=(a146*a137);
   a132=(a132+a146);
   a124=(a124+a132);
-  a132=arg[5]? arg[5][1] : 0;
-  a146=arg[3]? arg[3][0] : 0;
+  a132=hg_arg5[1];
+  a146=hg_arg3[0];
   a132=(a132*a146);
   a151=(a132/a038);
   a151=(a151/a038);
@@ -7257,8 +7338,8 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a030=(a030*a138);
   a030=(a146*a030);
   a131=(a131+a030);
-  a030=arg[1]? arg[1][1] : 0;
-  a138=arg[1]? arg[1][0] : 0;
+  a030=hg_arg1[1];
+  a138=hg_arg1[0];
   a136=(a004*a138);
   a134=(a069*a136);
   a152=(a030*a134);
@@ -7275,7 +7356,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a136*a030);
   a158=(a078*a157);
   a152=(a152-a158);
-  a158=arg[1]? arg[1][2] : 0;
+  a158=hg_arg1[2];
   a159=(a030+a158);
   a160=2.4171874999999993e-01;
   a161=(a160*a136);
@@ -7336,7 +7417,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a179=(a026*a162);
   a180=(a008*a177);
   a179=(a179+a180);
-  a180=arg[1]? arg[1][3] : 0;
+  a180=hg_arg1[3];
   a181=(a179*a180);
   a178=(a178-a181);
   a181=(a080*a178);
@@ -7399,7 +7480,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a196*a180);
   a194=(a194-a175);
   a175=(a017*a194);
-  a200=arg[1]? arg[1][4] : 0;
+  a200=hg_arg1[4];
   a202=(a192*a200);
   a175=(a175+a202);
   a202=(a050*a175);
@@ -7409,7 +7490,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a196+a200);
   a205=(a050*a204);
   a203=(a203-a205);
-  a205=arg[1]? arg[1][5] : 0;
+  a205=hg_arg1[5];
   a206=(a203*a205);
   a202=(a202+a206);
   a206=(a049*a202);
@@ -8468,16 +8549,16 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a196=(a196*a137);
   a255=(a255+a196);
   a123=(a123+a255);
-  a255=arg[8]? arg[8][0] : 0;
-  a196=arg[9]? arg[9][0] : 0;
-  a161=arg[6]? arg[6][0] : 0;
-  a220=arg[2]? arg[2][1] : 0;
+  a255=hg_arg8[0];
+  a196=hg_arg9[0];
+  a161=hg_arg6[0];
+  a220=hg_arg2[1];
   a161=(a161-a220);
   a196=(a196*a161);
   a255=(a255+a196);
-  a196=arg[10]? arg[10][0] : 0;
-  a220=arg[7]? arg[7][0] : 0;
-  a167=arg[3]? arg[3][1] : 0;
+  a196=hg_arg10[0];
+  a220=hg_arg7[0];
+  a167=hg_arg3[1];
   a220=(a220-a167);
   a196=(a196*a220);
   a255=(a255+a196);
@@ -8560,16 +8641,16 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a219=(a219+a229);
   a124=(a124-a219);
   a124=(a124/a146);
-  a219=arg[15]? arg[15][0] : 0;
+  a219=hg_arg15[0];
   a229=(a219/a086);
   a087=(a087*a229);
-  a217=arg[15]? arg[15][1] : 0;
+  a217=hg_arg15[1];
   a068=(a068*a229);
   a068=(a217-a068);
   a068=(a068/a064);
   a062=(a062*a068);
   a087=(a087+a062);
-  a062=arg[15]? arg[15][2] : 0;
+  a062=hg_arg15[2];
   a067=(a067*a229);
   a052=(a052*a068);
   a067=(a067+a052);
@@ -8577,7 +8658,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067/a066);
   a074=(a074*a067);
   a087=(a087+a074);
-  a074=arg[15]? arg[15][3] : 0;
+  a074=hg_arg15[3];
   a100=(a100*a229);
   a056=(a056*a068);
   a100=(a100+a056);
@@ -8587,7 +8668,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=(a100/a101);
   a063=(a063*a100);
   a087=(a087+a063);
-  a063=arg[15]? arg[15][4] : 0;
+  a063=hg_arg15[4];
   a083=(a083*a229);
   a104=(a104*a068);
   a083=(a083+a104);
@@ -8599,7 +8680,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083/a107);
   a059=(a059*a083);
   a087=(a087+a059);
-  a059=arg[15]? arg[15][5] : 0;
+  a059=hg_arg15[5];
   a112=(a112*a229);
   a113=(a113*a068);
   a112=(a112+a113);
@@ -8753,7 +8834,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123-a229);
   a029=(a029+a123);
   a029=(a029+a219);
-  if (res[0]!=0) res[0][0]=a029;
+  if (hg_res0) hg_res0[0]=a029;
   a041=(a041*a244);
   a048=(a048*a146);
   a041=(a041+a048);
@@ -8767,7 +8848,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a204);
   a041=(a041+a002);
   a041=(a041+a217);
-  if (res[0]!=0) res[0][1]=a041;
+  if (hg_res0) hg_res0[1]=a041;
   a042=(a042*a244);
   a099=(a099*a146);
   a042=(a042+a099);
@@ -8776,7 +8857,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a042-a001);
   a042=(a042+a002);
   a042=(a042+a062);
-  if (res[0]!=0) res[0][2]=a042;
+  if (hg_res0) hg_res0[2]=a042;
   a057=(a057*a244);
   a006=(a006*a146);
   a057=(a057+a006);
@@ -8785,7 +8866,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a057-a001);
   a057=(a057+a002);
   a057=(a057+a074);
-  if (res[0]!=0) res[0][3]=a057;
+  if (hg_res0) hg_res0[3]=a057;
   a046=(a046*a244);
   a103=(a103*a146);
   a046=(a046+a103);
@@ -8798,7 +8879,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044*a123);
   a046=(a046+a044);
   a046=(a046+a063);
-  if (res[0]!=0) res[0][4]=a046;
+  if (hg_res0) hg_res0[4]=a046;
   a047=(a047*a244);
   a109=(a109*a146);
   a047=(a047+a109);
@@ -8811,13 +8892,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043*a123);
   a047=(a047+a043);
   a047=(a047+a059);
-  if (res[0]!=0) res[0][5]=a047;
-  if (res[1]!=0) res[1][0]=a029;
-  if (res[1]!=0) res[1][1]=a041;
-  if (res[1]!=0) res[1][2]=a042;
-  if (res[1]!=0) res[1][3]=a057;
-  if (res[1]!=0) res[1][4]=a046;
-  if (res[1]!=0) res[1][5]=a047;
+  if (hg_res0) hg_res0[5]=a047;
+  if (hg_res1) hg_res1[0]=a029;
+  if (hg_res1) hg_res1[1]=a041;
+  if (hg_res1) hg_res1[2]=a042;
+  if (hg_res1) hg_res1[3]=a057;
+  if (hg_res1) hg_res1[4]=a046;
+  if (hg_res1) hg_res1[5]=a047;
   a047=(a015*a221);
   a046=(a016*a222);
   a047=(a047-a046);
@@ -8923,7 +9004,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a138);
   a051=(a051+a011);
   a051=(-a051);
-  if (res[2]!=0) res[2][0]=a051;
+  if (hg_res2) hg_res2[0]=a051;
   a017=(a017*a021);
   a023=(a023*a071);
   a017=(a017-a023);
@@ -8939,25 +9020,25 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=7.9317791664200868e+01;
   a015=(a015*a030);
   a000=(a000-a015);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a158);
   a013=(a013-a000);
-  if (res[2]!=0) res[2][2]=a013;
+  if (hg_res2) hg_res2[2]=a013;
   a013=4.8233061875030003e+00;
   a013=(a013*a180);
   a017=(a017-a013);
-  if (res[2]!=0) res[2][3]=a017;
+  if (hg_res2) hg_res2[3]=a017;
   a017=5.0648400000000002e+00;
   a017=(a017*a200);
   a017=(-a017);
-  if (res[2]!=0) res[2][4]=a017;
+  if (hg_res2) hg_res2[4]=a017;
   a017=3.4272946290799999e-01;
   a017=(a017*a205);
   a017=(-a017);
-  if (res[2]!=0) res[2][5]=a017;
-  if (res[3]!=0) res[3][0]=a255;
-  if (res[4]!=0) res[4][0]=a122;
+  if (hg_res2) hg_res2[5]=a017;
+  if (hg_res3) hg_res3[0]=a255;
+  if (hg_res4) hg_res4[0]=a122;
   a035=(a035*a121);
   a033=(a033*a128);
   a035=(a035+a033);
@@ -8965,12 +9046,12 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a035-a132);
   a035=(a035/a038);
   a035=(a035/a038);
-  if (res[5]!=0) res[5][0]=a035;
-  if (res[6]!=0) res[6][0]=a129;
-  if (res[6]!=0) res[6][1]=a133;
-  if (res[6]!=0) res[6][2]=a135;
-  if (res[6]!=0) res[6][3]=a137;
-  if (res[7]!=0) res[7][0]=a161;
+  if (hg_res5) hg_res5[0]=a035;
+  if (hg_res6) hg_res6[0]=a129;
+  if (hg_res6) hg_res6[1]=a133;
+  if (hg_res6) hg_res6[2]=a135;
+  if (hg_res6) hg_res6[3]=a137;
+  if (hg_res7) hg_res7[0]=a161;
   a161=casadi_fabs(a077);
   a085=casadi_fabs(a085);
   a161=casadi_fmax(a161,a085);
@@ -9148,7 +9229,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a187=(a187/a119);
   a106=casadi_fmin(a106,a187);
   a077=casadi_fmin(a077,a106);
-  if (res[8]!=0) res[8][0]=a077;
+  if (hg_res8) hg_res8[0]=a077;
   return 0;
 }
 
@@ -9272,19 +9353,22 @@ CASADI_SYMBOL_EXPORT int ur5_crank_force_control_work_bytes(casadi_int *sz_arg, 
 
 /* ur5_crank_force_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -9309,11 +9393,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -9417,11 +9501,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -9436,30 +9520,30 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -9539,6 +9623,35 @@ CASADI_SYMBOL_EXPORT int ur5_crank_force_control_safe_work_bytes(casadi_int *sz_
 
 /* ur5_crank_motion_control:(q[6],q_dot[6],s[2],s_dot[2],lambda_m[5],env_params[2],s_D_des,s_dot_D_des,s_ddot_D_des,K_PD,K_VD,s_K_des,s_dot_K_des,s_ddot_K_des,K_P,K_V,lambda_R_des[4],K_FR[4x4],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],a_D_ref,a_K_ref,lambda_R_ref[4],lambda_A,e_D,e_K,pivot_ratio) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  const casadi_real* hg_arg13 = arg[13] ? arg[13] : hybridgen_zeros;
+  const casadi_real* hg_arg14 = arg[14] ? arg[14] : hybridgen_zeros;
+  const casadi_real* hg_arg15 = arg[15] ? arg[15] : hybridgen_zeros;
+  const casadi_real* hg_arg16 = arg[16] ? arg[16] : hybridgen_zeros;
+  const casadi_real* hg_arg17 = arg[17] ? arg[17] : hybridgen_zeros;
+  const casadi_real* hg_arg18 = arg[18] ? arg[18] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -9562,10 +9675,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237, a238, a239;
   casadi_real a240, a241, a242, a243, a244, a245, a246, a247, a248;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -9583,7 +9696,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a005=(a002*a014);
-  a015=arg[0]? arg[0][2] : 0;
+  a015=hg_arg0[2];
   a016=sin(a015);
   a017=(a005*a016);
   a015=cos(a015);
@@ -9598,7 +9711,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005*a015);
   a008=(a008*a016);
   a005=(a005-a008);
-  a008=arg[0]? arg[0][3] : 0;
+  a008=hg_arg0[3];
   a022=sin(a008);
   a023=(a003*a022);
   a008=cos(a008);
@@ -9615,7 +9728,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a023);
   a017=(a017*a008);
   a005=(a005-a017);
-  a017=arg[0]? arg[0][4] : 0;
+  a017=hg_arg0[4];
   a023=sin(a017);
   a028=(a005*a023);
   a017=cos(a017);
@@ -9624,7 +9737,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a027*a028);
   a029=(a022-a029);
   a030=1.2000000000000000e-01;
-  a031=arg[2]? arg[2][0] : 0;
+  a031=hg_arg2[0];
   a032=cos(a031);
   a033=(a030*a032);
   a034=8.9159000000000002e-02;
@@ -9653,7 +9766,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a039-a034);
   a041=(a001*a034);
   a042=3.3821999999999998e-02;
-  a043=arg[0]? arg[0][5] : 0;
+  a043=hg_arg0[5];
   a044=cos(a043);
   a045=(a042*a044);
   a043=sin(a043);
@@ -10186,18 +10299,18 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a121/a117);
   a117=(a120*a121);
   a119=(a119+a117);
-  a117=arg[5]? arg[5][0] : 0;
+  a117=hg_arg5[0];
   a122=(a119*a117);
   a122=(a033+a122);
-  a123=arg[8]? arg[8][0] : 0;
-  a124=arg[9]? arg[9][0] : 0;
-  a125=arg[6]? arg[6][0] : 0;
+  a123=hg_arg8[0];
+  a124=hg_arg9[0];
+  a125=hg_arg6[0];
   a125=(a125-a031);
   a124=(a124*a125);
   a123=(a123+a124);
-  a124=arg[10]? arg[10][0] : 0;
-  a031=arg[7]? arg[7][0] : 0;
-  a126=arg[3]? arg[3][0] : 0;
+  a124=hg_arg10[0];
+  a031=hg_arg7[0];
+  a126=hg_arg3[0];
   a031=(a031-a126);
   a124=(a124*a031);
   a123=(a123+a124);
@@ -10205,26 +10318,26 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=(a092*a032);
   a031=(a120*a114);
   a124=(a124+a031);
-  a031=arg[16]? arg[16][0] : 0;
-  a127=arg[17]? arg[17][0] : 0;
-  a128=arg[4]? arg[4][1] : 0;
+  a031=hg_arg16[0];
+  a127=hg_arg17[0];
+  a128=hg_arg4[1];
   a128=(a031-a128);
   a127=(a127*a128);
-  a129=arg[17]? arg[17][4] : 0;
-  a130=arg[16]? arg[16][1] : 0;
-  a131=arg[4]? arg[4][2] : 0;
+  a129=hg_arg17[4];
+  a130=hg_arg16[1];
+  a131=hg_arg4[2];
   a131=(a130-a131);
   a129=(a129*a131);
   a127=(a127+a129);
-  a129=arg[17]? arg[17][8] : 0;
-  a132=arg[16]? arg[16][2] : 0;
-  a133=arg[4]? arg[4][3] : 0;
+  a129=hg_arg17[8];
+  a132=hg_arg16[2];
+  a133=hg_arg4[3];
   a133=(a132-a133);
   a129=(a129*a133);
   a127=(a127+a129);
-  a129=arg[17]? arg[17][12] : 0;
-  a134=arg[16]? arg[16][3] : 0;
-  a135=arg[4]? arg[4][4] : 0;
+  a129=hg_arg17[12];
+  a134=hg_arg16[3];
+  a135=hg_arg4[4];
   a135=(a134-a135);
   a129=(a129*a135);
   a127=(a127+a129);
@@ -10285,15 +10398,15 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022/a111);
   a129=(a104*a022);
   a009=(a009-a129);
-  a129=arg[17]? arg[17][1] : 0;
+  a129=hg_arg17[1];
   a129=(a129*a128);
-  a136=arg[17]? arg[17][5] : 0;
+  a136=hg_arg17[5];
   a136=(a136*a131);
   a129=(a129+a136);
-  a136=arg[17]? arg[17][9] : 0;
+  a136=hg_arg17[9];
   a136=(a136*a133);
   a129=(a129+a136);
-  a136=arg[17]? arg[17][13] : 0;
+  a136=hg_arg17[13];
   a136=(a136*a135);
   a129=(a129+a136);
   a130=(a130+a129);
@@ -10333,15 +10446,15 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a139/a111);
   a140=(a104*a139);
   a136=(a136-a140);
-  a140=arg[17]? arg[17][2] : 0;
+  a140=hg_arg17[2];
   a140=(a140*a128);
-  a141=arg[17]? arg[17][6] : 0;
+  a141=hg_arg17[6];
   a141=(a141*a131);
   a140=(a140+a141);
-  a141=arg[17]? arg[17][10] : 0;
+  a141=hg_arg17[10];
   a141=(a141*a133);
   a140=(a140+a141);
-  a141=arg[17]? arg[17][14] : 0;
+  a141=hg_arg17[14];
   a141=(a141*a135);
   a140=(a140+a141);
   a132=(a132+a140);
@@ -10381,15 +10494,15 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144/a111);
   a145=(a104*a144);
   a140=(a140+a145);
-  a145=arg[17]? arg[17][3] : 0;
+  a145=hg_arg17[3];
   a145=(a145*a128);
-  a128=arg[17]? arg[17][7] : 0;
+  a128=hg_arg17[7];
   a128=(a128*a131);
   a145=(a145+a128);
-  a128=arg[17]? arg[17][11] : 0;
+  a128=hg_arg17[11];
   a128=(a128*a133);
   a145=(a145+a128);
-  a128=arg[17]? arg[17][15] : 0;
+  a128=hg_arg17[15];
   a128=(a128*a135);
   a145=(a145+a128);
   a134=(a134+a145);
@@ -10399,8 +10512,8 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=(a114*a126);
   a030=(a030*a124);
   a030=(a126*a030);
-  a124=arg[1]? arg[1][1] : 0;
-  a140=arg[1]? arg[1][0] : 0;
+  a124=hg_arg1[1];
+  a140=hg_arg1[0];
   a145=(a004*a140);
   a128=(a062*a145);
   a135=(a124*a128);
@@ -10417,7 +10530,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=(a145*a124);
   a149=(a071*a148);
   a135=(a135-a149);
-  a149=arg[1]? arg[1][2] : 0;
+  a149=hg_arg1[2];
   a150=(a124+a149);
   a151=2.4171874999999993e-01;
   a152=(a151*a145);
@@ -10478,7 +10591,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a170=(a026*a153);
   a171=(a008*a168);
   a170=(a170+a171);
-  a171=arg[1]? arg[1][3] : 0;
+  a171=hg_arg1[3];
   a172=(a170*a171);
   a169=(a169-a172);
   a172=(a073*a169);
@@ -10541,7 +10654,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a187*a171);
   a185=(a185-a166);
   a166=(a017*a185);
-  a191=arg[1]? arg[1][4] : 0;
+  a191=hg_arg1[4];
   a193=(a183*a191);
   a166=(a166+a193);
   a193=(a043*a166);
@@ -10551,7 +10664,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a195=(a187+a191);
   a196=(a043*a195);
   a194=(a194-a196);
-  a196=arg[1]? arg[1][5] : 0;
+  a196=hg_arg1[5];
   a197=(a194*a196);
   a193=(a193+a197);
   a197=(a042*a193);
@@ -11065,7 +11178,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235+a194);
   a081=(a081-a235);
   a030=(a030-a081);
-  a081=arg[5]? arg[5][1] : 0;
+  a081=hg_arg5[1];
   a081=(a081*a126);
   a119=(a119*a081);
   a030=(a030-a119);
@@ -11632,16 +11745,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a153=(a153*a134);
   a158=(a158+a153);
   a160=(a160+a158);
-  a158=arg[13]? arg[13][0] : 0;
-  a153=arg[14]? arg[14][0] : 0;
-  a131=arg[11]? arg[11][0] : 0;
-  a072=arg[2]? arg[2][1] : 0;
+  a158=hg_arg13[0];
+  a153=hg_arg14[0];
+  a131=hg_arg11[0];
+  a072=hg_arg2[1];
   a131=(a131-a072);
   a153=(a153*a131);
   a158=(a158+a153);
-  a153=arg[15]? arg[15][0] : 0;
-  a072=arg[12]? arg[12][0] : 0;
-  a168=arg[3]? arg[3][1] : 0;
+  a153=hg_arg15[0];
+  a072=hg_arg12[0];
+  a168=hg_arg3[1];
   a072=(a072-a168);
   a153=(a153*a072);
   a158=(a158+a153);
@@ -11726,16 +11839,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(a038+a242);
   a122=(a122-a038);
   a122=(a122/a194);
-  a038=arg[18]? arg[18][0] : 0;
+  a038=hg_arg18[0];
   a242=(a038/a080);
   a055=(a055*a242);
-  a207=arg[18]? arg[18][1] : 0;
+  a207=hg_arg18[1];
   a061=(a061*a242);
   a061=(a207-a061);
   a061=(a061/a057);
   a077=(a077*a061);
   a055=(a055+a077);
-  a077=arg[18]? arg[18][2] : 0;
+  a077=hg_arg18[2];
   a060=(a060*a242);
   a045=(a045*a061);
   a060=(a060+a045);
@@ -11743,7 +11856,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a060=(a060/a059);
   a067=(a067*a060);
   a055=(a055+a067);
-  a067=arg[18]? arg[18][3] : 0;
+  a067=hg_arg18[3];
   a094=(a094*a242);
   a049=(a049*a061);
   a094=(a094+a049);
@@ -11753,7 +11866,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a094/a095);
   a056=(a056*a094);
   a055=(a055+a056);
-  a056=arg[18]? arg[18][4] : 0;
+  a056=hg_arg18[4];
   a076=(a076*a242);
   a098=(a098*a061);
   a076=(a076+a098);
@@ -11765,7 +11878,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a076=(a076/a101);
   a052=(a052*a076);
   a055=(a055+a052);
-  a052=arg[18]? arg[18][5] : 0;
+  a052=hg_arg18[5];
   a106=(a106*a242);
   a107=(a107*a061);
   a106=(a106+a107);
@@ -11919,7 +12032,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a160-a242);
   a029=(a029+a160);
   a029=(a029+a038);
-  if (res[0]!=0) res[0][0]=a029;
+  if (hg_res0) hg_res0[0]=a029;
   a034=(a034*a203);
   a041=(a041*a194);
   a034=(a034+a041);
@@ -11933,7 +12046,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a182);
   a034=(a034+a002);
   a034=(a034+a207);
-  if (res[0]!=0) res[0][1]=a034;
+  if (hg_res0) hg_res0[1]=a034;
   a035=(a035*a203);
   a093=(a093*a194);
   a035=(a035+a093);
@@ -11942,7 +12055,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a035-a001);
   a035=(a035+a002);
   a035=(a035+a077);
-  if (res[0]!=0) res[0][2]=a035;
+  if (hg_res0) hg_res0[2]=a035;
   a050=(a050*a203);
   a006=(a006*a194);
   a050=(a050+a006);
@@ -11951,7 +12064,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a001);
   a050=(a050+a002);
   a050=(a050+a067);
-  if (res[0]!=0) res[0][3]=a050;
+  if (hg_res0) hg_res0[3]=a050;
   a039=(a039*a203);
   a097=(a097*a194);
   a039=(a039+a097);
@@ -11964,7 +12077,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037*a160);
   a039=(a039+a037);
   a039=(a039+a056);
-  if (res[0]!=0) res[0][4]=a039;
+  if (hg_res0) hg_res0[4]=a039;
   a040=(a040*a203);
   a103=(a103*a194);
   a040=(a040+a103);
@@ -11977,13 +12090,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a036*a160);
   a040=(a040+a036);
   a040=(a040+a052);
-  if (res[0]!=0) res[0][5]=a040;
-  if (res[1]!=0) res[1][0]=a029;
-  if (res[1]!=0) res[1][1]=a034;
-  if (res[1]!=0) res[1][2]=a035;
-  if (res[1]!=0) res[1][3]=a050;
-  if (res[1]!=0) res[1][4]=a039;
-  if (res[1]!=0) res[1][5]=a040;
+  if (hg_res0) hg_res0[5]=a040;
+  if (hg_res1) hg_res1[0]=a029;
+  if (hg_res1) hg_res1[1]=a034;
+  if (hg_res1) hg_res1[2]=a035;
+  if (hg_res1) hg_res1[3]=a050;
+  if (hg_res1) hg_res1[4]=a039;
+  if (hg_res1) hg_res1[5]=a040;
   a040=(a015*a212);
   a039=(a016*a213);
   a040=(a040-a039);
@@ -12089,7 +12202,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a140);
   a044=(a044+a011);
   a044=(-a044);
-  if (res[2]!=0) res[2][0]=a044;
+  if (hg_res2) hg_res2[0]=a044;
   a017=(a017*a021);
   a023=(a023*a064);
   a017=(a017-a023);
@@ -12105,34 +12218,34 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=7.9317791664200868e+01;
   a015=(a015*a124);
   a000=(a000-a015);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a149);
   a013=(a013-a000);
-  if (res[2]!=0) res[2][2]=a013;
+  if (hg_res2) hg_res2[2]=a013;
   a013=4.8233061875030003e+00;
   a013=(a013*a171);
   a017=(a017-a013);
-  if (res[2]!=0) res[2][3]=a017;
+  if (hg_res2) hg_res2[3]=a017;
   a017=5.0648400000000002e+00;
   a017=(a017*a191);
   a017=(-a017);
-  if (res[2]!=0) res[2][4]=a017;
+  if (hg_res2) hg_res2[4]=a017;
   a017=3.4272946290799999e-01;
   a017=(a017*a196);
   a017=(-a017);
-  if (res[2]!=0) res[2][5]=a017;
-  if (res[3]!=0) res[3][0]=a123;
-  if (res[4]!=0) res[4][0]=a158;
-  if (res[5]!=0) res[5][0]=a031;
-  if (res[5]!=0) res[5][1]=a130;
-  if (res[5]!=0) res[5][2]=a132;
-  if (res[5]!=0) res[5][3]=a134;
+  if (hg_res2) hg_res2[5]=a017;
+  if (hg_res3) hg_res3[0]=a123;
+  if (hg_res4) hg_res4[0]=a158;
+  if (hg_res5) hg_res5[0]=a031;
+  if (hg_res5) hg_res5[1]=a130;
+  if (hg_res5) hg_res5[2]=a132;
+  if (hg_res5) hg_res5[3]=a134;
   a123=(a117*a123);
   a081=(a081+a123);
-  if (res[6]!=0) res[6][0]=a081;
-  if (res[7]!=0) res[7][0]=a125;
-  if (res[8]!=0) res[8][0]=a131;
+  if (hg_res6) hg_res6[0]=a081;
+  if (hg_res7) hg_res7[0]=a125;
+  if (hg_res8) hg_res8[0]=a131;
   a131=casadi_fabs(a070);
   a078=casadi_fabs(a078);
   a131=casadi_fmax(a131,a078);
@@ -12306,7 +12419,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a187=(a187/a121);
   a065=casadi_fmin(a065,a187);
   a070=casadi_fmin(a070,a065);
-  if (res[9]!=0) res[9][0]=a070;
+  if (hg_res9) hg_res9[0]=a070;
   return 0;
 }
 
@@ -12438,19 +12551,22 @@ CASADI_SYMBOL_EXPORT int ur5_crank_motion_control_work_bytes(casadi_int *sz_arg,
 
 /* ur5_crank_motion_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -12475,11 +12591,11 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -12583,11 +12699,11 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -12602,30 +12718,30 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -12710,6 +12826,9 @@ CASADI_SYMBOL_EXPORT int ur5_crank_motion_control_safe_work_bytes(casadi_int *sz
 
 #include "ur5_crank.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -12756,22 +12875,67 @@ CASADI_SYMBOL_EXPORT int ur5_crank_motion_control_safe_work_bytes(casadi_int *sz
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_crank_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_crank_bits;
+#else
+typedef uint64_t ur5_crank_bits;
+#endif
+typedef char ur5_crank_bits_match[sizeof(ur5_crank_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_crank_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_CRANK_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_crank_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_CRANK_TINY_INPUT;
-  return any;
+/* One entry of ur5_crank_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_crank_scan1(const unsigned char* b, ur5_crank_bits* hi, ur5_crank_bits* lo) {
+  ur5_crank_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_crank_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_crank_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_crank_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_CRANK_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_CRANK_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_crank_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_CRANK_TINY_INPUT;
+  ur5_crank_bits m_inf, m_tiny, hi = 0, lo = (ur5_crank_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_crank_bits)(m_inf << 1);
+  m_tiny = (ur5_crank_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_crank_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_crank_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_crank_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_crank_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_crank_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_crank_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_CRANK_TINY_INPUT in magnitude set to 0. */
@@ -12788,32 +12952,43 @@ static int ur5_crank_positive(const casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_crank_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_crank_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_crank_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12886,11 +13061,17 @@ static void ur5_crank_dynamics_zero(ur5_crank_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_dynamics_in_dense[sizeof(ur5_crank_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_dynamics_out_dense[sizeof(ur5_crank_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_dynamics_eval(const ur5_crank_dynamics_in* in, ur5_crank_dynamics_out* out, ur5_crank_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6)) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
-  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.q, 6);
     ur5_crank_flush(work->flushed.q_dot, 6);
@@ -12905,7 +13086,7 @@ int ur5_crank_dynamics_eval(const ur5_crank_dynamics_in* in, ur5_crank_dynamics_
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_crank_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_EVAL_FAILED; }
-  if (!ur5_crank_finite(out->M, 36) || !ur5_crank_finite(out->h, 6) || !ur5_crank_finite(out->g, 6) || !ur5_crank_finite(out->oMf, 16) || !ur5_crank_finite(out->J, 36) || !ur5_crank_finite(out->J_dot_q_dot, 6)) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_crank_finite(out, 106)) { ur5_crank_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_CRANK_STATUS_OK;
 }
 
@@ -12948,12 +13129,18 @@ static void ur5_crank_environment_zero(ur5_crank_environment_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_environment_in_dense[sizeof(ur5_crank_environment_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_environment_out_dense[sizeof(ur5_crank_environment_out) == 57 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_environment_out* out, ur5_crank_environment_workspace* work) {
+  int scan;
   int status = UR5_CRANK_STATUS_OK;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->env_params, 2)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
-  if (ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->env_params, 2)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.s, 2);
     ur5_crank_flush(work->flushed.s_dot, 2);
@@ -12973,7 +13160,7 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
   work->res[6] = out->pivot_ratio;
   if (ur5_crank_environment(work->arg, work->res, work->iw, work->w, 0)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_crank_finite(out->p, 6) || !ur5_crank_finite(out->T, 12) || !ur5_crank_finite(out->T_dot_s_dot, 6) || !ur5_crank_finite(out->Y, 30) || !ur5_crank_finite(out->B_E, 1) || !ur5_crank_finite(out->n_E, 1) || !ur5_crank_finite(out->pivot_ratio, 1)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_crank_finite(out, 57)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
@@ -13020,12 +13207,18 @@ static void ur5_crank_coupled_dynamics_zero(ur5_crank_coupled_dynamics_out* out)
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_coupled_dynamics_in_dense[sizeof(ur5_crank_coupled_dynamics_in) == 24 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_coupled_dynamics_out_dense[sizeof(ur5_crank_coupled_dynamics_out) == 92 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5_crank_coupled_dynamics_out* out, ur5_crank_coupled_dynamics_workspace* work) {
+  int scan;
   int status = UR5_CRANK_STATUS_OK;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->u, 6) || !ur5_crank_finite(in->env_params, 2)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
-  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->u, 6) || ur5_crank_tiny(in->env_params, 2)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 24);  /* every input, one pass */
+  if (scan < 0) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.q, 6);
     ur5_crank_flush(work->flushed.q_dot, 6);
@@ -13053,7 +13246,7 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
   work->res[8] = out->pivot_ratio;
   if (ur5_crank_coupled_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_crank_finite(out->Q, 36) || !ur5_crank_finite(out->m, 6) || !ur5_crank_finite(out->Q_hat, 36) || !ur5_crank_finite(out->m_hat, 6) || !ur5_crank_finite(out->lambda_A, 1) || !ur5_crank_finite(out->lambda_R, 4) || !ur5_crank_finite(out->s_ddot_K, 1) || !ur5_crank_finite(out->s_ddot_D, 1) || !ur5_crank_finite(out->pivot_ratio, 1)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_crank_finite(out, 92)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
@@ -13096,12 +13289,18 @@ static void ur5_crank_filter_measures_zero(ur5_crank_filter_measures_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_filter_measures_in_dense[sizeof(ur5_crank_filter_measures_in) == 50 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_filter_measures_out_dense[sizeof(ur5_crank_filter_measures_out) == 10 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_crank_filter_measures_out* out, ur5_crank_filter_measures_workspace* work) {
+  int scan;
   int status = UR5_CRANK_STATUS_OK;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->v_m, 6) || !ur5_crank_finite(in->F_m, 6) || !ur5_crank_finite(in->W, 36)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
-  if (ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->v_m, 6) || ur5_crank_tiny(in->F_m, 6) || ur5_crank_tiny(in->W, 36)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 50);  /* every input, one pass */
+  if (scan < 0) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.s, 2);
     ur5_crank_flush(work->flushed.v_m, 6);
@@ -13121,7 +13320,7 @@ int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_c
   work->res[4] = out->pivot_ratio;
   if (ur5_crank_filter_measures(work->arg, work->res, work->iw, work->w, 0)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_crank_finite(out->s_dot, 2) || !ur5_crank_finite(out->lambda, 5) || !ur5_crank_finite(out->residual_v, 1) || !ur5_crank_finite(out->residual_F, 1) || !ur5_crank_finite(out->pivot_ratio, 1)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_crank_finite(out, 10)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
@@ -13166,12 +13365,18 @@ static void ur5_crank_environment_coordinates_zero(ur5_crank_environment_coordin
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_environment_coordinates_in_dense[sizeof(ur5_crank_environment_coordinates_in) == 20 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_environment_coordinates_out_dense[sizeof(ur5_crank_environment_coordinates_out) == 18 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinates_in* in, ur5_crank_environment_coordinates_out* out, ur5_crank_environment_coordinates_workspace* work) {
+  int scan;
   int status = UR5_CRANK_STATUS_OK;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s_guess, 2) || !ur5_crank_finite(in->A, 6)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
-  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s_guess, 2) || ur5_crank_tiny(in->A, 6)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 20);  /* every input, one pass */
+  if (scan < 0) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.q, 6);
     ur5_crank_flush(work->flushed.q_dot, 6);
@@ -13193,7 +13398,7 @@ int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinat
   work->res[6] = out->pivot_ratio;
   if (ur5_crank_environment_coordinates(work->arg, work->res, work->iw, work->w, 0)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_crank_finite(out->s, 2) || !ur5_crank_finite(out->p, 6) || !ur5_crank_finite(out->v, 6) || !ur5_crank_finite(out->residual, 1) || !ur5_crank_finite(out->iterations, 1) || !ur5_crank_finite(out->converged, 1) || !ur5_crank_finite(out->pivot_ratio, 1)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_crank_finite(out, 18)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
@@ -13270,12 +13475,18 @@ static int ur5_crank_force_control_refuse(const ur5_crank_force_control_in* in, 
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_force_control_in_dense[sizeof(ur5_crank_force_control_in) == 56 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_force_control_out_dense[sizeof(ur5_crank_force_control_out) == 27 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank_force_control_out* out, ur5_crank_force_control_workspace* work) {
+  int scan;
   int status = UR5_CRANK_STATUS_OK;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_force_control_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->lambda_m, 5) || !ur5_crank_finite(in->env_params, 2) || !ur5_crank_finite(in->s_K_des, 1) || !ur5_crank_finite(in->s_dot_K_des, 1) || !ur5_crank_finite(in->s_ddot_K_des, 1) || !ur5_crank_finite(in->K_P, 1) || !ur5_crank_finite(in->K_V, 1) || !ur5_crank_finite(in->lambda_A_des, 1) || !ur5_crank_finite(in->K_FA, 1) || !ur5_crank_finite(in->lambda_R_des, 4) || !ur5_crank_finite(in->K_FR, 16) || !ur5_crank_finite(in->tau_0, 6)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_INPUT);
-  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->lambda_m, 5) || ur5_crank_tiny(in->env_params, 2) || ur5_crank_tiny(in->s_K_des, 1) || ur5_crank_tiny(in->s_dot_K_des, 1) || ur5_crank_tiny(in->s_ddot_K_des, 1) || ur5_crank_tiny(in->K_P, 1) || ur5_crank_tiny(in->K_V, 1) || ur5_crank_tiny(in->lambda_A_des, 1) || ur5_crank_tiny(in->K_FA, 1) || ur5_crank_tiny(in->lambda_R_des, 4) || ur5_crank_tiny(in->K_FR, 16) || ur5_crank_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 56);  /* every input, one pass */
+  if (scan < 0) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.q, 6);
     ur5_crank_flush(work->flushed.q_dot, 6);
@@ -13327,7 +13538,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
   work->res[8] = out->pivot_ratio;
   if (ur5_crank_force_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_crank_finite(out->tau, 6) || !ur5_crank_finite(out->tau_unsaturated, 6) || !ur5_crank_finite(out->tau_safe, 6) || !ur5_crank_finite(out->a_K_ref, 1) || !ur5_crank_finite(out->lambda_A_ref, 1) || !ur5_crank_finite(out->s_ddot_D, 1) || !ur5_crank_finite(out->lambda_R_ref, 4) || !ur5_crank_finite(out->e_K, 1) || !ur5_crank_finite(out->pivot_ratio, 1)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_crank_finite(out, 27)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -13417,12 +13628,18 @@ static int ur5_crank_motion_control_refuse(const ur5_crank_motion_control_in* in
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_crank_motion_control_in_dense[sizeof(ur5_crank_motion_control_in) == 59 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_crank_motion_control_out_dense[sizeof(ur5_crank_motion_control_out) == 28 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_crank_motion_control_out* out, ur5_crank_motion_control_workspace* work) {
+  int scan;
   int status = UR5_CRANK_STATUS_OK;
   if (!out) return UR5_CRANK_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_crank_motion_control_zero(out); return UR5_CRANK_STATUS_NULL_POINTER; }
-  if (!ur5_crank_finite(in->q, 6) || !ur5_crank_finite(in->q_dot, 6) || !ur5_crank_finite(in->s, 2) || !ur5_crank_finite(in->s_dot, 2) || !ur5_crank_finite(in->lambda_m, 5) || !ur5_crank_finite(in->env_params, 2) || !ur5_crank_finite(in->s_D_des, 1) || !ur5_crank_finite(in->s_dot_D_des, 1) || !ur5_crank_finite(in->s_ddot_D_des, 1) || !ur5_crank_finite(in->K_PD, 1) || !ur5_crank_finite(in->K_VD, 1) || !ur5_crank_finite(in->s_K_des, 1) || !ur5_crank_finite(in->s_dot_K_des, 1) || !ur5_crank_finite(in->s_ddot_K_des, 1) || !ur5_crank_finite(in->K_P, 1) || !ur5_crank_finite(in->K_V, 1) || !ur5_crank_finite(in->lambda_R_des, 4) || !ur5_crank_finite(in->K_FR, 16) || !ur5_crank_finite(in->tau_0, 6)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_INPUT);
-  if (ur5_crank_tiny(in->q, 6) || ur5_crank_tiny(in->q_dot, 6) || ur5_crank_tiny(in->s, 2) || ur5_crank_tiny(in->s_dot, 2) || ur5_crank_tiny(in->lambda_m, 5) || ur5_crank_tiny(in->env_params, 2) || ur5_crank_tiny(in->s_D_des, 1) || ur5_crank_tiny(in->s_dot_D_des, 1) || ur5_crank_tiny(in->s_ddot_D_des, 1) || ur5_crank_tiny(in->K_PD, 1) || ur5_crank_tiny(in->K_VD, 1) || ur5_crank_tiny(in->s_K_des, 1) || ur5_crank_tiny(in->s_dot_K_des, 1) || ur5_crank_tiny(in->s_ddot_K_des, 1) || ur5_crank_tiny(in->K_P, 1) || ur5_crank_tiny(in->K_V, 1) || ur5_crank_tiny(in->lambda_R_des, 4) || ur5_crank_tiny(in->K_FR, 16) || ur5_crank_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_crank_scan(in, 59);  /* every input, one pass */
+  if (scan < 0) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_crank_flush(work->flushed.q, 6);
     ur5_crank_flush(work->flushed.q_dot, 6);
@@ -13482,7 +13699,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
   work->res[9] = out->pivot_ratio;
   if (ur5_crank_motion_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_crank_finite(out->tau, 6) || !ur5_crank_finite(out->tau_unsaturated, 6) || !ur5_crank_finite(out->tau_safe, 6) || !ur5_crank_finite(out->a_D_ref, 1) || !ur5_crank_finite(out->a_K_ref, 1) || !ur5_crank_finite(out->lambda_R_ref, 4) || !ur5_crank_finite(out->lambda_A, 1) || !ur5_crank_finite(out->e_D, 1) || !ur5_crank_finite(out->e_K, 1) || !ur5_crank_finite(out->pivot_ratio, 1)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_crank_finite(out, 28)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

@@ -147,7 +147,18 @@ static const casadi_int casadi_s4[3] = {6, 4, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
 /* ur5_edge_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -163,23 +174,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -195,7 +206,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -338,7 +349,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -383,7 +394,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -397,7 +408,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -421,7 +432,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -435,7 +446,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -448,8 +459,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -464,44 +475,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -518,7 +529,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -579,7 +590,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -644,7 +655,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -654,7 +665,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -999,7 +1010,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1035,11 +1046,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1142,7 +1153,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1155,12 +1166,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1183,7 +1194,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1204,7 +1215,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1222,8 +1233,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1233,7 +1244,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1242,25 +1253,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1275,7 +1286,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1289,7 +1300,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1299,97 +1310,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1463,19 +1474,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1485,19 +1496,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1587,6 +1598,14 @@ CASADI_SYMBOL_EXPORT int ur5_edge_dynamics_work_bytes(casadi_int *sz_arg, casadi
 
 /* ur5_edge_contact:(q[6],q_dot[6],v_e[6])->(N[6x2],T[6x4],T_dot_beta[6],theta[6],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1596,22 +1615,22 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74;
   a00=-5.7853870753596226e-01;
-  if (res[0]!=0) res[0][0]=a00;
+  if (hg_res0) hg_res0[0]=a00;
   a01=7.4408971823336223e-01;
-  if (res[0]!=0) res[0][1]=a01;
+  if (hg_res0) hg_res0[1]=a01;
   a02=3.3410096543113149e-01;
-  if (res[0]!=0) res[0][2]=a02;
+  if (hg_res0) hg_res0[2]=a02;
   a03=-1.6705048271556576e-02;
-  a04=arg[0]? arg[0][0] : 0;
+  a04=hg_arg0[0];
   a05=sin(a04);
   a06=4.8966386501092529e-12;
-  a07=arg[0]? arg[0][1] : 0;
+  a07=hg_arg0[1];
   a08=cos(a07);
   a09=(a06*a08);
   a07=sin(a07);
   a09=(a09-a07);
   a10=(a05*a09);
-  a11=arg[0]? arg[0][2] : 0;
+  a11=hg_arg0[2];
   a12=cos(a11);
   a13=(a10*a12);
   a14=(a06*a07);
@@ -1620,7 +1639,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a11=sin(a11);
   a17=(a16*a11);
   a13=(a13-a17);
-  a17=arg[0]? arg[0][3] : 0;
+  a17=hg_arg0[3];
   a18=cos(a17);
   a19=(a06*a18);
   a17=sin(a17);
@@ -1633,14 +1652,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a18+a22);
   a24=(a21*a23);
   a20=(a20-a24);
-  a24=arg[0]? arg[0][4] : 0;
+  a24=hg_arg0[4];
   a25=cos(a24);
   a26=(a20*a25);
   a04=cos(a04);
   a24=sin(a24);
   a27=(a04*a24);
   a26=(a26+a27);
-  a27=arg[0]? arg[0][5] : 0;
+  a27=hg_arg0[5];
   a28=cos(a27);
   a29=(a26*a28);
   a22=(a22+a18);
@@ -1671,7 +1690,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a37+a39);
   a39=(a32*a37);
   a31=(a31+a39);
-  if (res[0]!=0) res[0][3]=a31;
+  if (hg_res0) hg_res0[3]=a31;
   a39=2.8926935376798114e-02;
   a40=(a39*a37);
   a41=(a04*a09);
@@ -1697,30 +1716,30 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a49=(a03*a47);
   a40=(a40+a49);
   a49=(-a40);
-  if (res[0]!=0) res[0][4]=a49;
+  if (hg_res0) hg_res0[4]=a49;
   a49=(a32*a47);
   a50=(a39*a29);
   a49=(a49-a50);
-  if (res[0]!=0) res[0][5]=a49;
-  if (res[0]!=0) res[0][6]=a00;
-  if (res[0]!=0) res[0][7]=a01;
-  if (res[0]!=0) res[0][8]=a02;
+  if (hg_res0) hg_res0[5]=a49;
+  if (hg_res0) hg_res0[6]=a00;
+  if (hg_res0) hg_res0[7]=a01;
+  if (hg_res0) hg_res0[8]=a02;
   a50=1.6705048271556576e-02;
   a51=(a50*a29);
   a52=3.7204485911668111e-02;
   a53=(a52*a37);
   a51=(a51+a53);
-  if (res[0]!=0) res[0][9]=a51;
+  if (hg_res0) hg_res0[9]=a51;
   a53=-2.8926935376798114e-02;
   a37=(a53*a37);
   a54=(a50*a47);
   a37=(a37+a54);
   a54=(-a37);
-  if (res[0]!=0) res[0][10]=a54;
+  if (hg_res0) hg_res0[10]=a54;
   a47=(a52*a47);
   a29=(a53*a29);
   a47=(a47-a29);
-  if (res[0]!=0) res[0][11]=a47;
+  if (hg_res0) hg_res0[11]=a47;
   a29=1.0000000000000002e+00;
   a54=casadi_sq(a31);
   a55=(a29+a54);
@@ -1815,30 +1834,30 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a74=(a58*a61);
   a74=(a74*a65);
   a74=(-a74);
-  if (res[1]!=0) res[1][0]=a74;
+  if (hg_res1) hg_res1[0]=a74;
   a74=(a01*a61);
   a74=(a74*a65);
   a62=(a62+a74);
   a62=(-a62);
-  if (res[1]!=0) res[1][1]=a62;
+  if (hg_res1) hg_res1[1]=a62;
   a62=(a02*a61);
   a62=(a62*a65);
   a56=(a56-a62);
-  if (res[1]!=0) res[1][2]=a56;
+  if (hg_res1) hg_res1[2]=a56;
   a56=(a31*a61);
   a56=(a56*a65);
   a71=(a71+a56);
   a71=(-a71);
-  if (res[1]!=0) res[1][3]=a71;
+  if (hg_res1) hg_res1[3]=a71;
   a71=(a40*a61);
   a71=(a71*a65);
   a71=(a71-a72);
-  if (res[1]!=0) res[1][4]=a71;
+  if (hg_res1) hg_res1[4]=a71;
   a61=(a49*a61);
   a61=(a61*a65);
   a73=(a73+a61);
   a73=(-a73);
-  if (res[1]!=0) res[1][5]=a73;
+  if (hg_res1) hg_res1[5]=a73;
   a67=(a67*a64);
   a67=(a59-a67);
   a73=(a31*a67);
@@ -1861,30 +1880,30 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a58*a73);
   a62=(a62*a65);
   a62=(-a62);
-  if (res[1]!=0) res[1][6]=a62;
+  if (hg_res1) hg_res1[6]=a62;
   a62=(a01*a73);
   a62=(a62*a65);
   a61=(a61+a62);
   a61=(-a61);
-  if (res[1]!=0) res[1][7]=a61;
+  if (hg_res1) hg_res1[7]=a61;
   a61=(a02*a73);
   a61=(a61*a65);
   a72=(a72+a61);
   a72=(-a72);
-  if (res[1]!=0) res[1][8]=a72;
+  if (hg_res1) hg_res1[8]=a72;
   a72=(a31*a73);
   a72=(a72*a65);
   a67=(a67-a72);
-  if (res[1]!=0) res[1][9]=a67;
+  if (hg_res1) hg_res1[9]=a67;
   a67=(a40*a73);
   a67=(a67*a65);
   a67=(a67-a71);
-  if (res[1]!=0) res[1][10]=a67;
+  if (hg_res1) hg_res1[10]=a67;
   a73=(a49*a73);
   a73=(a73*a65);
   a56=(a56+a73);
   a56=(-a56);
-  if (res[1]!=0) res[1][11]=a56;
+  if (hg_res1) hg_res1[11]=a56;
   a56=(a54*a68);
   a56=(a56*a64);
   a73=(a01*a56);
@@ -1906,27 +1925,27 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a73=(a73+a61);
   a61=(a58*a73);
   a61=(a61*a65);
-  if (res[1]!=0) res[1][12]=a61;
+  if (hg_res1) hg_res1[12]=a61;
   a61=(a01*a73);
   a61=(a61*a65);
   a61=(a61-a56);
-  if (res[1]!=0) res[1][13]=a61;
+  if (hg_res1) hg_res1[13]=a61;
   a61=(a02*a73);
   a61=(a61*a65);
   a61=(a61-a67);
-  if (res[1]!=0) res[1][14]=a61;
+  if (hg_res1) hg_res1[14]=a61;
   a61=(a31*a73);
   a61=(a61*a65);
   a61=(a61-a71);
-  if (res[1]!=0) res[1][15]=a61;
+  if (hg_res1) hg_res1[15]=a61;
   a61=(a40*a73);
   a61=(a61*a65);
   a69=(a69-a61);
-  if (res[1]!=0) res[1][16]=a69;
+  if (hg_res1) hg_res1[16]=a69;
   a73=(a49*a73);
   a73=(a73*a65);
   a73=(a73-a72);
-  if (res[1]!=0) res[1][17]=a73;
+  if (hg_res1) hg_res1[17]=a73;
   a68=(a68*a60);
   a68=(a68*a64);
   a73=(a40*a68);
@@ -1949,34 +1968,34 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a58=(a58*a73);
   a58=(a58*a65);
   a58=(-a58);
-  if (res[1]!=0) res[1][18]=a58;
+  if (hg_res1) hg_res1[18]=a58;
   a58=(a01*a73);
   a58=(a58*a65);
   a54=(a54+a58);
   a54=(-a54);
-  if (res[1]!=0) res[1][19]=a54;
+  if (hg_res1) hg_res1[19]=a54;
   a54=(a02*a73);
   a54=(a54*a65);
   a63=(a63+a54);
   a63=(-a63);
-  if (res[1]!=0) res[1][20]=a63;
+  if (hg_res1) hg_res1[20]=a63;
   a63=(a31*a73);
   a63=(a63*a65);
   a66=(a66+a63);
   a66=(-a66);
-  if (res[1]!=0) res[1][21]=a66;
+  if (hg_res1) hg_res1[21]=a66;
   a66=(a40*a73);
   a66=(a66*a65);
   a66=(a66-a68);
-  if (res[1]!=0) res[1][22]=a66;
+  if (hg_res1) hg_res1[22]=a66;
   a73=(a49*a73);
   a73=(a73*a65);
   a59=(a59-a73);
-  if (res[1]!=0) res[1][23]=a59;
-  a59=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[23]=a59;
+  a59=hg_arg1[0];
   a73=(a04*a59);
   a65=(a09*a73);
-  a66=arg[1]? arg[1][1] : 0;
+  a66=hg_arg1[1];
   a07=(a07*a66);
   a68=(a06*a07);
   a08=(a08*a66);
@@ -1984,7 +2003,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a63=(a05*a68);
   a65=(a65-a63);
   a63=(a12*a65);
-  a54=arg[1]? arg[1][2] : 0;
+  a54=hg_arg1[2];
   a58=(a11*a54);
   a70=(a10*a58);
   a63=(a63-a70);
@@ -1999,7 +2018,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07+a72);
   a63=(a63-a07);
   a07=(a19*a63);
-  a72=arg[1]? arg[1][3] : 0;
+  a72=hg_arg1[3];
   a17=(a17*a72);
   a60=(a06*a17);
   a18=(a18*a72);
@@ -2020,7 +2039,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a70=(a70+a17);
   a07=(a07-a70);
   a07=(a25*a07);
-  a70=arg[1]? arg[1][4] : 0;
+  a70=hg_arg1[4];
   a17=(a24*a70);
   a18=(a20*a17);
   a07=(a07-a18);
@@ -2031,7 +2050,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=(a10-a61);
   a07=(a07+a10);
   a07=(a28*a07);
-  a10=arg[1]? arg[1][5] : 0;
+  a10=hg_arg1[5];
   a61=(a27*a10);
   a26=(a26*a61);
   a07=(a07-a26);
@@ -2100,7 +2119,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a67=(a67+a13);
   a13=(a67*a10);
   a36=(a36-a13);
-  a13=arg[2]? arg[2][3] : 0;
+  a13=hg_arg2[3];
   a36=(a36-a13);
   a63=(a63*a36);
   a13=(a39*a26);
@@ -2166,7 +2185,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a25=(a25-a20);
   a20=(a25*a10);
   a03=(a03+a20);
-  a20=arg[2]? arg[2][4] : 0;
+  a20=hg_arg2[4];
   a03=(a03-a20);
   a13=(a13*a03);
   a63=(a63-a13);
@@ -2178,7 +2197,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a34*a24);
   a24=(a34*a10);
   a39=(a39+a24);
-  a24=arg[2]? arg[2][5] : 0;
+  a24=hg_arg2[5];
   a39=(a39-a24);
   a32=(a32*a39);
   a63=(a63-a32);
@@ -2227,31 +2246,31 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a00*a13);
   a32=(a32+a00);
   a32=(-a32);
-  if (res[2]!=0) res[2][0]=a32;
+  if (hg_res2) hg_res2[0]=a32;
   a32=(a01*a63);
   a01=(a01*a13);
   a32=(a32+a01);
   a32=(-a32);
-  if (res[2]!=0) res[2][1]=a32;
+  if (hg_res2) hg_res2[1]=a32;
   a32=(a02*a63);
   a02=(a02*a13);
   a32=(a32+a02);
   a32=(-a32);
-  if (res[2]!=0) res[2][2]=a32;
+  if (hg_res2) hg_res2[2]=a32;
   a31=(a31*a63);
   a51=(a51*a13);
   a31=(a31+a51);
   a31=(-a31);
-  if (res[2]!=0) res[2][3]=a31;
+  if (hg_res2) hg_res2[3]=a31;
   a40=(a40*a63);
   a37=(a37*a13);
   a40=(a40+a37);
-  if (res[2]!=0) res[2][4]=a40;
+  if (hg_res2) hg_res2[4]=a40;
   a49=(a49*a63);
   a47=(a47*a13);
   a49=(a49+a47);
   a49=(-a49);
-  if (res[2]!=0) res[2][5]=a49;
+  if (hg_res2) hg_res2[5]=a49;
   a49=8.9159000000000002e-02;
   a47=4.2499999999999999e-01;
   a09=(a47*a09);
@@ -2305,9 +2324,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a35-a28);
   a35=(a35*a10);
   a51=(a51+a35);
-  a35=arg[2]? arg[2][0] : 0;
+  a35=hg_arg2[0];
   a51=(a51-a35);
-  if (res[3]!=0) res[3][0]=a51;
+  if (hg_res3) hg_res3[0]=a51;
   a47=(a47*a43);
   a01=(a01*a05);
   a47=(a47-a01);
@@ -2343,9 +2362,9 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a34+a31);
   a34=(a34*a10);
   a59=(a59+a34);
-  a34=arg[2]? arg[2][1] : 0;
+  a34=hg_arg2[1];
   a59=(a59-a34);
-  if (res[3]!=0) res[3][1]=a59;
+  if (hg_res3) hg_res3[1]=a59;
   a48=(a48*a24);
   a30=(a30*a16);
   a48=(a48-a30);
@@ -2376,12 +2395,12 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a67=(a67+a25);
   a67=(a67*a10);
   a48=(a48-a67);
-  a67=arg[2]? arg[2][2] : 0;
+  a67=hg_arg2[2];
   a48=(a48-a67);
-  if (res[3]!=0) res[3][2]=a48;
-  if (res[3]!=0) res[3][3]=a36;
-  if (res[3]!=0) res[3][4]=a03;
-  if (res[3]!=0) res[3][5]=a39;
+  if (hg_res3) hg_res3[2]=a48;
+  if (hg_res3) hg_res3[3]=a36;
+  if (hg_res3) hg_res3[4]=a03;
+  if (hg_res3) hg_res3[5]=a39;
   a39=casadi_fabs(a55);
   a29=casadi_fabs(a29);
   a39=casadi_fmax(a39,a29);
@@ -2389,7 +2408,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a55=(a55/a39);
   a52=(a52/a39);
   a55=casadi_fmin(a55,a52);
-  if (res[4]!=0) res[4][0]=a55;
+  if (hg_res4) hg_res4[0]=a55;
   return 0;
 }
 
@@ -2479,6 +2498,27 @@ CASADI_SYMBOL_EXPORT int ur5_edge_contact_work_bytes(casadi_int *sz_arg, casadi_
 
 /* ur5_edge_decoupled_control:(q[6],q_dot[6],N[6x2],T[6x4],T_dot_beta[6],Phi_e[6x6],b_e[6],A[6x6],B[6x6],theta_dot_prime_u[6],f_c_u[6],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],f[6],theta_dot_prime_cmd[6],f_c_cmd[6],Lambda_0[6x6],pivot_ratio,orthogonality) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2502,10 +2542,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237, a238, a239;
   casadi_real a240, a241, a242, a243, a244, a245;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -2523,7 +2563,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a005=(a002*a014);
-  a015=arg[0]? arg[0][2] : 0;
+  a015=hg_arg0[2];
   a016=sin(a015);
   a017=(a005*a016);
   a015=cos(a015);
@@ -2538,7 +2578,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005*a015);
   a008=(a008*a016);
   a005=(a005-a008);
-  a008=arg[0]? arg[0][3] : 0;
+  a008=hg_arg0[3];
   a022=sin(a008);
   a023=(a003*a022);
   a008=cos(a008);
@@ -2555,7 +2595,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a023);
   a017=(a017*a008);
   a005=(a005-a017);
-  a017=arg[0]? arg[0][4] : 0;
+  a017=hg_arg0[4];
   a023=sin(a017);
   a028=(a005*a023);
   a017=cos(a017);
@@ -2563,138 +2603,138 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a028+a029);
   a029=(a027*a028);
   a029=(a022-a029);
-  a030=arg[9]? arg[9][1] : 0;
-  a031=arg[8]? arg[8][1] : 0;
-  a032=arg[2]? arg[2][0] : 0;
+  a030=hg_arg9[1];
+  a031=hg_arg8[1];
+  a032=hg_arg2[0];
   a033=(a031*a032);
-  a034=arg[8]? arg[8][7] : 0;
-  a035=arg[2]? arg[2][1] : 0;
+  a034=hg_arg8[7];
+  a035=hg_arg2[1];
   a036=(a034*a035);
   a033=(a033+a036);
-  a036=arg[8]? arg[8][13] : 0;
-  a037=arg[2]? arg[2][2] : 0;
+  a036=hg_arg8[13];
+  a037=hg_arg2[2];
   a038=(a036*a037);
   a033=(a033+a038);
-  a038=arg[8]? arg[8][19] : 0;
-  a039=arg[2]? arg[2][3] : 0;
+  a038=hg_arg8[19];
+  a039=hg_arg2[3];
   a040=(a038*a039);
   a033=(a033+a040);
-  a040=arg[8]? arg[8][25] : 0;
-  a041=arg[2]? arg[2][4] : 0;
+  a040=hg_arg8[25];
+  a041=hg_arg2[4];
   a042=(a040*a041);
   a033=(a033+a042);
-  a042=arg[8]? arg[8][31] : 0;
-  a043=arg[2]? arg[2][5] : 0;
+  a042=hg_arg8[31];
+  a043=hg_arg2[5];
   a044=(a042*a043);
   a033=(a033+a044);
-  a044=arg[9]? arg[9][0] : 0;
+  a044=hg_arg9[0];
   a045=(a032*a044);
   a046=(a035*a030);
   a045=(a045+a046);
-  a046=arg[9]? arg[9][2] : 0;
+  a046=hg_arg9[2];
   a047=(a037*a046);
   a045=(a045+a047);
-  a047=arg[9]? arg[9][3] : 0;
+  a047=hg_arg9[3];
   a048=(a039*a047);
   a045=(a045+a048);
-  a048=arg[9]? arg[9][4] : 0;
+  a048=hg_arg9[4];
   a049=(a041*a048);
   a045=(a045+a049);
-  a049=arg[9]? arg[9][5] : 0;
+  a049=hg_arg9[5];
   a050=(a043*a049);
   a045=(a045+a050);
-  a050=arg[8]? arg[8][0] : 0;
+  a050=hg_arg8[0];
   a051=(a050*a032);
-  a052=arg[8]? arg[8][6] : 0;
+  a052=hg_arg8[6];
   a053=(a052*a035);
   a051=(a051+a053);
-  a053=arg[8]? arg[8][12] : 0;
+  a053=hg_arg8[12];
   a054=(a053*a037);
   a051=(a051+a054);
-  a054=arg[8]? arg[8][18] : 0;
+  a054=hg_arg8[18];
   a055=(a054*a039);
   a051=(a051+a055);
-  a055=arg[8]? arg[8][24] : 0;
+  a055=hg_arg8[24];
   a056=(a055*a041);
   a051=(a051+a056);
-  a056=arg[8]? arg[8][30] : 0;
+  a056=hg_arg8[30];
   a057=(a056*a043);
   a051=(a051+a057);
   a057=(a032*a051);
   a058=(a035*a033);
   a057=(a057+a058);
-  a058=arg[8]? arg[8][2] : 0;
+  a058=hg_arg8[2];
   a059=(a058*a032);
-  a060=arg[8]? arg[8][8] : 0;
+  a060=hg_arg8[8];
   a061=(a060*a035);
   a059=(a059+a061);
-  a061=arg[8]? arg[8][14] : 0;
+  a061=hg_arg8[14];
   a062=(a061*a037);
   a059=(a059+a062);
-  a062=arg[8]? arg[8][20] : 0;
+  a062=hg_arg8[20];
   a063=(a062*a039);
   a059=(a059+a063);
-  a063=arg[8]? arg[8][26] : 0;
+  a063=hg_arg8[26];
   a064=(a063*a041);
   a059=(a059+a064);
-  a064=arg[8]? arg[8][32] : 0;
+  a064=hg_arg8[32];
   a065=(a064*a043);
   a059=(a059+a065);
   a065=(a037*a059);
   a057=(a057+a065);
-  a065=arg[8]? arg[8][3] : 0;
+  a065=hg_arg8[3];
   a066=(a065*a032);
-  a067=arg[8]? arg[8][9] : 0;
+  a067=hg_arg8[9];
   a068=(a067*a035);
   a066=(a066+a068);
-  a068=arg[8]? arg[8][15] : 0;
+  a068=hg_arg8[15];
   a069=(a068*a037);
   a066=(a066+a069);
-  a069=arg[8]? arg[8][21] : 0;
+  a069=hg_arg8[21];
   a070=(a069*a039);
   a066=(a066+a070);
-  a070=arg[8]? arg[8][27] : 0;
+  a070=hg_arg8[27];
   a071=(a070*a041);
   a066=(a066+a071);
-  a071=arg[8]? arg[8][33] : 0;
+  a071=hg_arg8[33];
   a072=(a071*a043);
   a066=(a066+a072);
   a072=(a039*a066);
   a057=(a057+a072);
-  a072=arg[8]? arg[8][4] : 0;
+  a072=hg_arg8[4];
   a073=(a072*a032);
-  a074=arg[8]? arg[8][10] : 0;
+  a074=hg_arg8[10];
   a075=(a074*a035);
   a073=(a073+a075);
-  a075=arg[8]? arg[8][16] : 0;
+  a075=hg_arg8[16];
   a076=(a075*a037);
   a073=(a073+a076);
-  a076=arg[8]? arg[8][22] : 0;
+  a076=hg_arg8[22];
   a077=(a076*a039);
   a073=(a073+a077);
-  a077=arg[8]? arg[8][28] : 0;
+  a077=hg_arg8[28];
   a078=(a077*a041);
   a073=(a073+a078);
-  a078=arg[8]? arg[8][34] : 0;
+  a078=hg_arg8[34];
   a079=(a078*a043);
   a073=(a073+a079);
   a079=(a041*a073);
   a057=(a057+a079);
-  a079=arg[8]? arg[8][5] : 0;
+  a079=hg_arg8[5];
   a080=(a079*a032);
-  a081=arg[8]? arg[8][11] : 0;
+  a081=hg_arg8[11];
   a082=(a081*a035);
   a080=(a080+a082);
-  a082=arg[8]? arg[8][17] : 0;
+  a082=hg_arg8[17];
   a083=(a082*a037);
   a080=(a080+a083);
-  a083=arg[8]? arg[8][23] : 0;
+  a083=hg_arg8[23];
   a084=(a083*a039);
   a080=(a080+a084);
-  a084=arg[8]? arg[8][29] : 0;
+  a084=hg_arg8[29];
   a085=(a084*a041);
   a080=(a080+a085);
-  a085=arg[8]? arg[8][35] : 0;
+  a085=hg_arg8[35];
   a086=(a085*a043);
   a080=(a080+a086);
   a086=(a043*a080);
@@ -2703,21 +2743,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=casadi_fmax(a057,a086);
   a087=sqrt(a087);
   a045=(a045/a087);
-  a088=arg[2]? arg[2][6] : 0;
+  a088=hg_arg2[6];
   a089=(a088*a051);
-  a090=arg[2]? arg[2][7] : 0;
+  a090=hg_arg2[7];
   a091=(a090*a033);
   a089=(a089+a091);
-  a091=arg[2]? arg[2][8] : 0;
+  a091=hg_arg2[8];
   a092=(a091*a059);
   a089=(a089+a092);
-  a092=arg[2]? arg[2][9] : 0;
+  a092=hg_arg2[9];
   a093=(a092*a066);
   a089=(a089+a093);
-  a093=arg[2]? arg[2][10] : 0;
+  a093=hg_arg2[10];
   a094=(a093*a073);
   a089=(a089+a094);
-  a094=arg[2]? arg[2][11] : 0;
+  a094=hg_arg2[11];
   a095=(a094*a080);
   a089=(a089+a095);
   a089=(a089/a087);
@@ -2824,139 +2864,139 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031*a095);
   a033=(a033+a031);
   a030=(a030-a033);
-  a033=arg[5]? arg[5][1] : 0;
-  a031=arg[10]? arg[10][0] : 0;
-  a087=arg[7]? arg[7][0] : 0;
-  a089=arg[3]? arg[3][0] : 0;
+  a033=hg_arg5[1];
+  a031=hg_arg10[0];
+  a087=hg_arg7[0];
+  a089=hg_arg3[0];
   a084=(a087*a089);
-  a083=arg[7]? arg[7][6] : 0;
-  a082=arg[3]? arg[3][1] : 0;
+  a083=hg_arg7[6];
+  a082=hg_arg3[1];
   a081=(a083*a082);
   a084=(a084+a081);
-  a081=arg[7]? arg[7][12] : 0;
-  a078=arg[3]? arg[3][2] : 0;
+  a081=hg_arg7[12];
+  a078=hg_arg3[2];
   a077=(a081*a078);
   a084=(a084+a077);
-  a077=arg[7]? arg[7][18] : 0;
-  a076=arg[3]? arg[3][3] : 0;
+  a077=hg_arg7[18];
+  a076=hg_arg3[3];
   a075=(a077*a076);
   a084=(a084+a075);
-  a075=arg[7]? arg[7][24] : 0;
-  a074=arg[3]? arg[3][4] : 0;
+  a075=hg_arg7[24];
+  a074=hg_arg3[4];
   a071=(a075*a074);
   a084=(a084+a071);
-  a071=arg[7]? arg[7][30] : 0;
-  a070=arg[3]? arg[3][5] : 0;
+  a071=hg_arg7[30];
+  a070=hg_arg3[5];
   a069=(a071*a070);
   a084=(a084+a069);
   a069=(a089*a031);
-  a068=arg[10]? arg[10][1] : 0;
+  a068=hg_arg10[1];
   a067=(a082*a068);
   a069=(a069+a067);
-  a067=arg[10]? arg[10][2] : 0;
+  a067=hg_arg10[2];
   a064=(a078*a067);
   a069=(a069+a064);
-  a064=arg[10]? arg[10][3] : 0;
+  a064=hg_arg10[3];
   a063=(a076*a064);
   a069=(a069+a063);
-  a063=arg[10]? arg[10][4] : 0;
+  a063=hg_arg10[4];
   a062=(a074*a063);
   a069=(a069+a062);
-  a062=arg[10]? arg[10][5] : 0;
+  a062=hg_arg10[5];
   a061=(a070*a062);
   a069=(a069+a061);
   a061=(a089*a084);
-  a060=arg[7]? arg[7][1] : 0;
+  a060=hg_arg7[1];
   a042=(a060*a089);
-  a040=arg[7]? arg[7][7] : 0;
+  a040=hg_arg7[7];
   a038=(a040*a082);
   a042=(a042+a038);
-  a038=arg[7]? arg[7][13] : 0;
+  a038=hg_arg7[13];
   a036=(a038*a078);
   a042=(a042+a036);
-  a036=arg[7]? arg[7][19] : 0;
+  a036=hg_arg7[19];
   a034=(a036*a076);
   a042=(a042+a034);
-  a034=arg[7]? arg[7][25] : 0;
+  a034=hg_arg7[25];
   a055=(a034*a074);
   a042=(a042+a055);
-  a055=arg[7]? arg[7][31] : 0;
+  a055=hg_arg7[31];
   a054=(a055*a070);
   a042=(a042+a054);
   a054=(a082*a042);
   a061=(a061+a054);
-  a054=arg[7]? arg[7][2] : 0;
+  a054=hg_arg7[2];
   a053=(a054*a089);
-  a052=arg[7]? arg[7][8] : 0;
+  a052=hg_arg7[8];
   a096=(a052*a082);
   a053=(a053+a096);
-  a096=arg[7]? arg[7][14] : 0;
+  a096=hg_arg7[14];
   a097=(a096*a078);
   a053=(a053+a097);
-  a097=arg[7]? arg[7][20] : 0;
+  a097=hg_arg7[20];
   a098=(a097*a076);
   a053=(a053+a098);
-  a098=arg[7]? arg[7][26] : 0;
+  a098=hg_arg7[26];
   a099=(a098*a074);
   a053=(a053+a099);
-  a099=arg[7]? arg[7][32] : 0;
+  a099=hg_arg7[32];
   a100=(a099*a070);
   a053=(a053+a100);
   a100=(a078*a053);
   a061=(a061+a100);
-  a100=arg[7]? arg[7][3] : 0;
+  a100=hg_arg7[3];
   a101=(a100*a089);
-  a102=arg[7]? arg[7][9] : 0;
+  a102=hg_arg7[9];
   a103=(a102*a082);
   a101=(a101+a103);
-  a103=arg[7]? arg[7][15] : 0;
+  a103=hg_arg7[15];
   a104=(a103*a078);
   a101=(a101+a104);
-  a104=arg[7]? arg[7][21] : 0;
+  a104=hg_arg7[21];
   a105=(a104*a076);
   a101=(a101+a105);
-  a105=arg[7]? arg[7][27] : 0;
+  a105=hg_arg7[27];
   a106=(a105*a074);
   a101=(a101+a106);
-  a106=arg[7]? arg[7][33] : 0;
+  a106=hg_arg7[33];
   a107=(a106*a070);
   a101=(a101+a107);
   a107=(a076*a101);
   a061=(a061+a107);
-  a107=arg[7]? arg[7][4] : 0;
+  a107=hg_arg7[4];
   a108=(a107*a089);
-  a109=arg[7]? arg[7][10] : 0;
+  a109=hg_arg7[10];
   a110=(a109*a082);
   a108=(a108+a110);
-  a110=arg[7]? arg[7][16] : 0;
+  a110=hg_arg7[16];
   a111=(a110*a078);
   a108=(a108+a111);
-  a111=arg[7]? arg[7][22] : 0;
+  a111=hg_arg7[22];
   a112=(a111*a076);
   a108=(a108+a112);
-  a112=arg[7]? arg[7][28] : 0;
+  a112=hg_arg7[28];
   a113=(a112*a074);
   a108=(a108+a113);
-  a113=arg[7]? arg[7][34] : 0;
+  a113=hg_arg7[34];
   a114=(a113*a070);
   a108=(a108+a114);
   a114=(a074*a108);
   a061=(a061+a114);
-  a114=arg[7]? arg[7][5] : 0;
+  a114=hg_arg7[5];
   a115=(a114*a089);
-  a116=arg[7]? arg[7][11] : 0;
+  a116=hg_arg7[11];
   a117=(a116*a082);
   a115=(a115+a117);
-  a117=arg[7]? arg[7][17] : 0;
+  a117=hg_arg7[17];
   a118=(a117*a078);
   a115=(a115+a118);
-  a118=arg[7]? arg[7][23] : 0;
+  a118=hg_arg7[23];
   a119=(a118*a076);
   a115=(a115+a119);
-  a119=arg[7]? arg[7][29] : 0;
+  a119=hg_arg7[29];
   a120=(a119*a074);
   a115=(a115+a120);
-  a120=arg[7]? arg[7][35] : 0;
+  a120=hg_arg7[35];
   a121=(a120*a070);
   a115=(a115+a121);
   a121=(a070*a115);
@@ -2964,21 +3004,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=casadi_fmax(a061,a086);
   a121=sqrt(a121);
   a069=(a069/a121);
-  a122=arg[3]? arg[3][6] : 0;
+  a122=hg_arg3[6];
   a123=(a122*a084);
-  a124=arg[3]? arg[3][7] : 0;
+  a124=hg_arg3[7];
   a125=(a124*a042);
   a123=(a123+a125);
-  a125=arg[3]? arg[3][8] : 0;
+  a125=hg_arg3[8];
   a126=(a125*a053);
   a123=(a123+a126);
-  a126=arg[3]? arg[3][9] : 0;
+  a126=hg_arg3[9];
   a127=(a126*a101);
   a123=(a123+a127);
-  a127=arg[3]? arg[3][10] : 0;
+  a127=hg_arg3[10];
   a128=(a127*a108);
   a123=(a123+a128);
-  a128=arg[3]? arg[3][11] : 0;
+  a128=hg_arg3[11];
   a129=(a128*a115);
   a123=(a123+a129);
   a123=(a123/a121);
@@ -3077,21 +3117,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=casadi_fmax(a137,a086);
   a138=sqrt(a138);
   a129=(a129/a138);
-  a139=arg[3]? arg[3][12] : 0;
+  a139=hg_arg3[12];
   a140=(a139*a130);
-  a141=arg[3]? arg[3][13] : 0;
+  a141=hg_arg3[13];
   a142=(a141*a132);
   a140=(a140+a142);
-  a142=arg[3]? arg[3][14] : 0;
+  a142=hg_arg3[14];
   a143=(a142*a133);
   a140=(a140+a143);
-  a143=arg[3]? arg[3][15] : 0;
+  a143=hg_arg3[15];
   a144=(a143*a134);
   a140=(a140+a144);
-  a144=arg[3]? arg[3][16] : 0;
+  a144=hg_arg3[16];
   a145=(a144*a135);
   a140=(a140+a145);
-  a145=arg[3]? arg[3][17] : 0;
+  a145=hg_arg3[17];
   a146=(a145*a136);
   a140=(a140+a146);
   a146=(a139*a084);
@@ -3208,21 +3248,21 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=casadi_fmax(a155,a086);
   a156=sqrt(a156);
   a147=(a147/a156);
-  a157=arg[3]? arg[3][18] : 0;
+  a157=hg_arg3[18];
   a158=(a157*a148);
-  a159=arg[3]? arg[3][19] : 0;
+  a159=hg_arg3[19];
   a160=(a159*a150);
   a158=(a158+a160);
-  a160=arg[3]? arg[3][20] : 0;
+  a160=hg_arg3[20];
   a161=(a160*a151);
   a158=(a158+a161);
-  a161=arg[3]? arg[3][21] : 0;
+  a161=hg_arg3[21];
   a162=(a161*a152);
   a158=(a158+a162);
-  a162=arg[3]? arg[3][22] : 0;
+  a162=hg_arg3[22];
   a163=(a162*a153);
   a158=(a158+a163);
-  a163=arg[3]? arg[3][23] : 0;
+  a163=hg_arg3[23];
   a164=(a163*a154);
   a158=(a158+a164);
   a164=(a157*a084);
@@ -3384,7 +3424,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084+a087);
   a031=(a031-a084);
   a033=(a033*a031);
-  a084=arg[5]? arg[5][7] : 0;
+  a084=hg_arg5[7];
   a042=(a042*a069);
   a132=(a132*a129);
   a042=(a042+a132);
@@ -3395,7 +3435,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a068=(a068-a042);
   a084=(a084*a068);
   a033=(a033+a084);
-  a084=arg[5]? arg[5][13] : 0;
+  a084=hg_arg5[13];
   a053=(a053*a069);
   a133=(a133*a129);
   a053=(a053+a133);
@@ -3406,7 +3446,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067-a053);
   a084=(a084*a067);
   a033=(a033+a084);
-  a084=arg[5]? arg[5][19] : 0;
+  a084=hg_arg5[19];
   a101=(a101*a069);
   a134=(a134*a129);
   a101=(a101+a134);
@@ -3417,7 +3457,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064-a101);
   a084=(a084*a064);
   a033=(a033+a084);
-  a084=arg[5]? arg[5][25] : 0;
+  a084=hg_arg5[25];
   a108=(a108*a069);
   a135=(a135*a129);
   a108=(a108+a135);
@@ -3428,7 +3468,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a063-a108);
   a084=(a084*a063);
   a033=(a033+a084);
-  a084=arg[5]? arg[5][31] : 0;
+  a084=hg_arg5[31];
   a115=(a115*a069);
   a136=(a136*a129);
   a115=(a115+a136);
@@ -3440,16 +3480,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a084=(a084*a062);
   a033=(a033+a084);
   a033=(a030+a033);
-  a084=arg[4]? arg[4][1] : 0;
+  a084=hg_arg4[1];
   a033=(a033+a084);
-  a084=arg[6]? arg[6][1] : 0;
+  a084=hg_arg6[1];
   a033=(a033+a084);
   a084=6.6600000000000001e-03;
   a115=1.5107400000000000e-02;
   a114=4.0949999999999997e-03;
   a165=2.1942000000000000e-01;
   a154=1.7136473145400000e-02;
-  a147=arg[0]? arg[0][5] : 0;
+  a147=hg_arg0[5];
   a136=sin(a147);
   a129=(a154*a136);
   a069=(a129*a136);
@@ -3602,8 +3642,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=casadi_fmax(a084,a086);
   a148=sqrt(a148);
   a130=(a029/a148);
-  a060=arg[1]? arg[1][1] : 0;
-  a151=arg[1]? arg[1][0] : 0;
+  a060=hg_arg1[1];
+  a151=hg_arg1[0];
   a087=(a004*a151);
   a158=(a153*a087);
   a119=(a060*a158);
@@ -3621,7 +3661,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a087*a060);
   a110=(a115*a111);
   a119=(a119-a110);
-  a110=arg[1]? arg[1][2] : 0;
+  a110=hg_arg1[2];
   a109=(a060+a110);
   a106=2.4171874999999993e-01;
   a105=(a106*a087);
@@ -3682,7 +3722,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a167=(a026*a104);
   a168=(a008*a081);
   a167=(a167+a168);
-  a168=arg[1]? arg[1][3] : 0;
+  a168=hg_arg1[3];
   a169=(a167*a168);
   a083=(a083-a169);
   a169=(a165*a083);
@@ -3745,7 +3785,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a184*a168);
   a182=(a182-a075);
   a075=(a017*a182);
-  a188=arg[1]? arg[1][4] : 0;
+  a188=hg_arg1[4];
   a190=(a180*a188);
   a075=(a075+a190);
   a190=(a136*a075);
@@ -3755,7 +3795,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(a184+a188);
   a193=(a136*a192);
   a191=(a191-a193);
-  a193=arg[1]? arg[1][5] : 0;
+  a193=hg_arg1[5];
   a194=(a191*a193);
   a190=(a190+a194);
   a194=(a108*a190);
@@ -4660,27 +4700,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050*a095);
   a051=(a051+a050);
   a044=(a044-a051);
-  a051=arg[5]? arg[5][0] : 0;
+  a051=hg_arg5[0];
   a051=(a051*a031);
-  a050=arg[5]? arg[5][6] : 0;
+  a050=hg_arg5[6];
   a050=(a050*a068);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][12] : 0;
+  a050=hg_arg5[12];
   a050=(a050*a067);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][18] : 0;
+  a050=hg_arg5[18];
   a050=(a050*a064);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][24] : 0;
+  a050=hg_arg5[24];
   a050=(a050*a063);
   a051=(a051+a050);
-  a050=arg[5]? arg[5][30] : 0;
+  a050=hg_arg5[30];
   a050=(a050*a062);
   a051=(a051+a050);
   a051=(a044+a051);
-  a050=arg[4]? arg[4][0] : 0;
+  a050=hg_arg4[0];
   a051=(a051+a050);
-  a050=arg[6]? arg[6][0] : 0;
+  a050=hg_arg6[0];
   a051=(a051+a050);
   a050=(a200*a117);
   a218=(a235*a119);
@@ -4804,27 +4844,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a058*a095);
   a059=(a059+a058);
   a046=(a046-a059);
-  a059=arg[5]? arg[5][2] : 0;
+  a059=hg_arg5[2];
   a059=(a059*a031);
-  a058=arg[5]? arg[5][8] : 0;
+  a058=hg_arg5[8];
   a058=(a058*a068);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][14] : 0;
+  a058=hg_arg5[14];
   a058=(a058*a067);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][20] : 0;
+  a058=hg_arg5[20];
   a058=(a058*a064);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][26] : 0;
+  a058=hg_arg5[26];
   a058=(a058*a063);
   a059=(a059+a058);
-  a058=arg[5]? arg[5][32] : 0;
+  a058=hg_arg5[32];
   a058=(a058*a062);
   a059=(a059+a058);
   a059=(a046+a059);
-  a058=arg[4]? arg[4][2] : 0;
+  a058=hg_arg4[2];
   a059=(a059+a058);
-  a058=arg[6]? arg[6][2] : 0;
+  a058=hg_arg6[2];
   a059=(a059+a058);
   a058=(a220*a213);
   a214=(a012*a117);
@@ -4938,27 +4978,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a065=(a065*a095);
   a066=(a066+a065);
   a047=(a047-a066);
-  a066=arg[5]? arg[5][3] : 0;
+  a066=hg_arg5[3];
   a066=(a066*a031);
-  a065=arg[5]? arg[5][9] : 0;
+  a065=hg_arg5[9];
   a065=(a065*a068);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][15] : 0;
+  a065=hg_arg5[15];
   a065=(a065*a067);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][21] : 0;
+  a065=hg_arg5[21];
   a065=(a065*a064);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][27] : 0;
+  a065=hg_arg5[27];
   a065=(a065*a063);
   a066=(a066+a065);
-  a065=arg[5]? arg[5][33] : 0;
+  a065=hg_arg5[33];
   a065=(a065*a062);
   a066=(a066+a065);
   a066=(a047+a066);
-  a065=arg[4]? arg[4][3] : 0;
+  a065=hg_arg4[3];
   a066=(a066+a065);
-  a065=arg[6]? arg[6][3] : 0;
+  a065=hg_arg6[3];
   a066=(a066+a065);
   a065=(a182*a213);
   a211=(a229*a117);
@@ -5085,27 +5125,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a072*a095);
   a073=(a073+a072);
   a048=(a048-a073);
-  a073=arg[5]? arg[5][4] : 0;
+  a073=hg_arg5[4];
   a073=(a073*a031);
-  a072=arg[5]? arg[5][10] : 0;
+  a072=hg_arg5[10];
   a072=(a072*a068);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][16] : 0;
+  a072=hg_arg5[16];
   a072=(a072*a067);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][22] : 0;
+  a072=hg_arg5[22];
   a072=(a072*a064);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][28] : 0;
+  a072=hg_arg5[28];
   a072=(a072*a063);
   a073=(a073+a072);
-  a072=arg[5]? arg[5][34] : 0;
+  a072=hg_arg5[34];
   a072=(a072*a062);
   a073=(a073+a072);
   a073=(a048+a073);
-  a072=arg[4]? arg[4][4] : 0;
+  a072=hg_arg4[4];
   a073=(a073+a072);
-  a072=arg[6]? arg[6][4] : 0;
+  a072=hg_arg6[4];
   a073=(a073+a072);
   a072=(a228*a117);
   a170=(a190*a213);
@@ -5261,27 +5301,27 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=(a079*a095);
   a080=(a080+a079);
   a049=(a049-a080);
-  a080=arg[5]? arg[5][5] : 0;
+  a080=hg_arg5[5];
   a080=(a080*a031);
-  a079=arg[5]? arg[5][11] : 0;
+  a079=hg_arg5[11];
   a079=(a079*a068);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][17] : 0;
+  a079=hg_arg5[17];
   a079=(a079*a067);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][23] : 0;
+  a079=hg_arg5[23];
   a079=(a079*a064);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][29] : 0;
+  a079=hg_arg5[29];
   a079=(a079*a063);
   a080=(a080+a079);
-  a079=arg[5]? arg[5][35] : 0;
+  a079=hg_arg5[35];
   a079=(a079*a062);
   a080=(a080+a079);
   a080=(a049+a080);
-  a079=arg[4]? arg[4][5] : 0;
+  a079=hg_arg4[5];
   a080=(a080+a079);
-  a079=arg[6]? arg[6][5] : 0;
+  a079=hg_arg6[5];
   a080=(a080+a079);
   a119=(a119/a148);
   a117=(a170*a117);
@@ -5362,16 +5402,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033-a214);
   a033=(a033/a224);
   a214=(a033+a068);
-  a211=arg[11]? arg[11][0] : 0;
+  a211=hg_arg11[0];
   a205=(a211/a148);
   a130=(a130*a205);
-  a003=arg[11]? arg[11][1] : 0;
+  a003=hg_arg11[1];
   a055=(a055*a205);
   a055=(a003-a055);
   a055=(a055/a129);
   a109=(a109*a055);
   a130=(a130+a109);
-  a109=arg[11]? arg[11][2] : 0;
+  a109=hg_arg11[2];
   a219=(a219*a205);
   a123=(a123*a055);
   a219=(a219+a123);
@@ -5379,7 +5419,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a219=(a219/a132);
   a140=(a140*a219);
   a130=(a130+a140);
-  a140=arg[11]? arg[11][3] : 0;
+  a140=hg_arg11[3];
   a164=(a164*a205);
   a107=(a107*a055);
   a164=(a164+a107);
@@ -5389,7 +5429,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=(a164/a204);
   a100=(a100*a164);
   a130=(a130+a100);
-  a100=arg[11]? arg[11][4] : 0;
+  a100=hg_arg11[4];
   a054=(a054*a205);
   a075=(a075*a055);
   a054=(a054+a075);
@@ -5401,7 +5441,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a054/a175);
   a053=(a053*a054);
   a130=(a130+a053);
-  a053=arg[11]? arg[11][5] : 0;
+  a053=hg_arg11[5];
   a171=(a171*a205);
   a243=(a243*a055);
   a171=(a171+a243);
@@ -5557,7 +5597,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a205=(a080-a205);
   a029=(a029+a205);
   a029=(a029+a211);
-  if (res[0]!=0) res[0][0]=a029;
+  if (hg_res0) hg_res0[0]=a029;
   a215=(a215*a200);
   a118=(a118*a036);
   a215=(a215+a118);
@@ -5574,7 +5614,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a228);
   a215=(a215+a002);
   a215=(a215+a003);
-  if (res[0]!=0) res[0][1]=a215;
+  if (hg_res0) hg_res0[1]=a215;
   a212=(a212*a200);
   a234=(a234*a036);
   a212=(a212+a234);
@@ -5583,7 +5623,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a212=(a212-a001);
   a212=(a212+a002);
   a212=(a212+a109);
-  if (res[0]!=0) res[0][2]=a212;
+  if (hg_res0) hg_res0[2]=a212;
   a195=(a195*a200);
   a242=(a242*a036);
   a195=(a195+a242);
@@ -5592,7 +5632,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a195=(a195-a001);
   a195=(a195+a002);
   a195=(a195+a140);
-  if (res[0]!=0) res[0][3]=a195;
+  if (hg_res0) hg_res0[3]=a195;
   a034=(a034*a200);
   a231=(a231*a036);
   a034=(a034+a231);
@@ -5605,7 +5645,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a223=(a223*a205);
   a034=(a034+a223);
   a034=(a034+a100);
-  if (res[0]!=0) res[0][4]=a034;
+  if (hg_res0) hg_res0[4]=a034;
   a102=(a102*a200);
   a173=(a173*a036);
   a102=(a102+a173);
@@ -5618,13 +5658,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112*a205);
   a102=(a102+a112);
   a102=(a102+a053);
-  if (res[0]!=0) res[0][5]=a102;
-  if (res[1]!=0) res[1][0]=a029;
-  if (res[1]!=0) res[1][1]=a215;
-  if (res[1]!=0) res[1][2]=a212;
-  if (res[1]!=0) res[1][3]=a195;
-  if (res[1]!=0) res[1][4]=a034;
-  if (res[1]!=0) res[1][5]=a102;
+  if (hg_res0) hg_res0[5]=a102;
+  if (hg_res1) hg_res1[0]=a029;
+  if (hg_res1) hg_res1[1]=a215;
+  if (hg_res1) hg_res1[2]=a212;
+  if (hg_res1) hg_res1[3]=a195;
+  if (hg_res1) hg_res1[4]=a034;
+  if (hg_res1) hg_res1[5]=a102;
   a102=(a015*a209);
   a034=(a016*a210);
   a102=(a102-a034);
@@ -5730,7 +5770,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a151);
   a147=(a147+a011);
   a147=(-a147);
-  if (res[2]!=0) res[2][0]=a147;
+  if (hg_res2) hg_res2[0]=a147;
   a017=(a017*a021);
   a023=(a023*a006);
   a017=(a017-a023);
@@ -5746,41 +5786,41 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=7.9317791664200868e+01;
   a015=(a015*a060);
   a000=(a000-a015);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a110);
   a013=(a013-a000);
-  if (res[2]!=0) res[2][2]=a013;
+  if (hg_res2) hg_res2[2]=a013;
   a013=4.8233061875030003e+00;
   a013=(a013*a168);
   a017=(a017-a013);
-  if (res[2]!=0) res[2][3]=a017;
+  if (hg_res2) hg_res2[3]=a017;
   a017=5.0648400000000002e+00;
   a017=(a017*a188);
   a017=(-a017);
-  if (res[2]!=0) res[2][4]=a017;
+  if (hg_res2) hg_res2[4]=a017;
   a017=3.4272946290799999e-01;
   a017=(a017*a193);
   a017=(-a017);
-  if (res[2]!=0) res[2][5]=a017;
-  if (res[3]!=0) res[3][0]=a051;
-  if (res[3]!=0) res[3][1]=a214;
-  if (res[3]!=0) res[3][2]=a059;
-  if (res[3]!=0) res[3][3]=a066;
-  if (res[3]!=0) res[3][4]=a073;
-  if (res[3]!=0) res[3][5]=a080;
-  if (res[4]!=0) res[4][0]=a044;
-  if (res[4]!=0) res[4][1]=a030;
-  if (res[4]!=0) res[4][2]=a046;
-  if (res[4]!=0) res[4][3]=a047;
-  if (res[4]!=0) res[4][4]=a048;
-  if (res[4]!=0) res[4][5]=a049;
-  if (res[5]!=0) res[5][0]=a031;
-  if (res[5]!=0) res[5][1]=a068;
-  if (res[5]!=0) res[5][2]=a067;
-  if (res[5]!=0) res[5][3]=a064;
-  if (res[5]!=0) res[5][4]=a063;
-  if (res[5]!=0) res[5][5]=a062;
+  if (hg_res2) hg_res2[5]=a017;
+  if (hg_res3) hg_res3[0]=a051;
+  if (hg_res3) hg_res3[1]=a214;
+  if (hg_res3) hg_res3[2]=a059;
+  if (hg_res3) hg_res3[3]=a066;
+  if (hg_res3) hg_res3[4]=a073;
+  if (hg_res3) hg_res3[5]=a080;
+  if (hg_res4) hg_res4[0]=a044;
+  if (hg_res4) hg_res4[1]=a030;
+  if (hg_res4) hg_res4[2]=a046;
+  if (hg_res4) hg_res4[3]=a047;
+  if (hg_res4) hg_res4[4]=a048;
+  if (hg_res4) hg_res4[5]=a049;
+  if (hg_res5) hg_res5[0]=a031;
+  if (hg_res5) hg_res5[1]=a068;
+  if (hg_res5) hg_res5[2]=a067;
+  if (hg_res5) hg_res5[3]=a064;
+  if (hg_res5) hg_res5[4]=a063;
+  if (hg_res5) hg_res5[5]=a062;
   a062=(1./a239);
   a062=casadi_sq(a062);
   a203=(a203/a239);
@@ -5823,7 +5863,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a230=(a230/a077);
   a239=casadi_sq(a230);
   a062=(a062+a239);
-  if (res[6]!=0) res[6][0]=a062;
+  if (hg_res6) hg_res6[0]=a062;
   a009=(a009/a224);
   a009=(a009/a238);
   a062=(a009*a217);
@@ -5853,7 +5893,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a180=(a180/a077);
   a239=(a180*a230);
   a062=(a062+a239);
-  if (res[6]!=0) res[6][1]=a062;
+  if (hg_res6) hg_res6[1]=a062;
   a113=(a113/a238);
   a113=(a113/a005);
   a062=(a113*a115);
@@ -5873,7 +5913,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a189/a077);
   a063=(a189*a230);
   a062=(a062+a063);
-  if (res[6]!=0) res[6][2]=a062;
+  if (hg_res6) hg_res6[2]=a062;
   a225=(a225/a005);
   a225=(a225/a087);
   a062=(a225*a177);
@@ -5885,16 +5925,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a185=(a185/a077);
   a064=(a185*a230);
   a062=(a062+a064);
-  if (res[6]!=0) res[6][3]=a062;
+  if (hg_res6) hg_res6[3]=a062;
   a096=(a096/a087);
   a096=(a096/a077);
   a062=(a096*a230);
   a064=(a177/a087);
   a062=(a062-a064);
-  if (res[6]!=0) res[6][4]=a062;
+  if (hg_res6) hg_res6[4]=a062;
   a062=(a230/a077);
   a062=(-a062);
-  if (res[6]!=0) res[6][5]=a062;
+  if (hg_res6) hg_res6[5]=a062;
   a217=(a217*a009);
   a217=(a217-a203);
   a203=(a115*a135);
@@ -5903,7 +5943,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217+a203);
   a203=(a230*a180);
   a217=(a217+a203);
-  if (res[6]!=0) res[6][6]=a217;
+  if (hg_res6) hg_res6[6]=a217;
   a224=(1./a224);
   a224=casadi_sq(a224);
   a217=casadi_sq(a009);
@@ -5914,7 +5954,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a224=(a224+a217);
   a217=casadi_sq(a180);
   a224=(a224+a217);
-  if (res[6]!=0) res[6][7]=a224;
+  if (hg_res6) hg_res6[7]=a224;
   a224=(a113*a135);
   a009=(a009/a238);
   a224=(a224-a009);
@@ -5922,34 +5962,34 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a224=(a224+a217);
   a217=(a189*a180);
   a224=(a224+a217);
-  if (res[6]!=0) res[6][8]=a224;
+  if (hg_res6) hg_res6[8]=a224;
   a224=(a225*a226);
   a217=(a135/a005);
   a224=(a224-a217);
   a203=(a185*a180);
   a224=(a224+a203);
-  if (res[6]!=0) res[6][9]=a224;
+  if (hg_res6) hg_res6[9]=a224;
   a224=(a096*a180);
   a203=(a226/a087);
   a224=(a224-a203);
-  if (res[6]!=0) res[6][10]=a224;
+  if (hg_res6) hg_res6[10]=a224;
   a224=(a180/a077);
   a224=(-a224);
-  if (res[6]!=0) res[6][11]=a224;
+  if (hg_res6) hg_res6[11]=a224;
   a115=(a115*a113);
   a115=(a115-a239);
   a239=(a177*a240);
   a115=(a115+a239);
   a239=(a230*a189);
   a115=(a115+a239);
-  if (res[6]!=0) res[6][12]=a115;
+  if (hg_res6) hg_res6[12]=a115;
   a135=(a135*a113);
   a135=(a135-a009);
   a009=(a226*a240);
   a135=(a135+a009);
   a009=(a180*a189);
   a135=(a135+a009);
-  if (res[6]!=0) res[6][13]=a135;
+  if (hg_res6) hg_res6[13]=a135;
   a238=(1./a238);
   a238=casadi_sq(a238);
   a135=casadi_sq(a113);
@@ -5958,77 +5998,77 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a238=(a238+a135);
   a135=casadi_sq(a189);
   a238=(a238+a135);
-  if (res[6]!=0) res[6][14]=a238;
+  if (hg_res6) hg_res6[14]=a238;
   a238=(a225*a240);
   a113=(a113/a005);
   a238=(a238-a113);
   a135=(a185*a189);
   a238=(a238+a135);
-  if (res[6]!=0) res[6][15]=a238;
+  if (hg_res6) hg_res6[15]=a238;
   a238=(a096*a189);
   a135=(a240/a087);
   a238=(a238-a135);
-  if (res[6]!=0) res[6][16]=a238;
+  if (hg_res6) hg_res6[16]=a238;
   a238=(a189/a077);
   a238=(-a238);
-  if (res[6]!=0) res[6][17]=a238;
+  if (hg_res6) hg_res6[17]=a238;
   a177=(a177*a225);
   a177=(a177-a063);
   a063=(a230*a185);
   a177=(a177+a063);
-  if (res[6]!=0) res[6][18]=a177;
+  if (hg_res6) hg_res6[18]=a177;
   a226=(a226*a225);
   a226=(a226-a217);
   a217=(a180*a185);
   a226=(a226+a217);
-  if (res[6]!=0) res[6][19]=a226;
+  if (hg_res6) hg_res6[19]=a226;
   a240=(a240*a225);
   a240=(a240-a113);
   a113=(a189*a185);
   a240=(a240+a113);
-  if (res[6]!=0) res[6][20]=a240;
+  if (hg_res6) hg_res6[20]=a240;
   a005=(1./a005);
   a005=casadi_sq(a005);
   a240=casadi_sq(a225);
   a005=(a005+a240);
   a240=casadi_sq(a185);
   a005=(a005+a240);
-  if (res[6]!=0) res[6][21]=a005;
+  if (hg_res6) hg_res6[21]=a005;
   a005=(a096*a185);
   a225=(a225/a087);
   a005=(a005-a225);
-  if (res[6]!=0) res[6][22]=a005;
+  if (hg_res6) hg_res6[22]=a005;
   a005=(a185/a077);
   a005=(-a005);
-  if (res[6]!=0) res[6][23]=a005;
+  if (hg_res6) hg_res6[23]=a005;
   a230=(a230*a096);
   a230=(a230-a064);
-  if (res[6]!=0) res[6][24]=a230;
+  if (hg_res6) hg_res6[24]=a230;
   a180=(a180*a096);
   a180=(a180-a203);
-  if (res[6]!=0) res[6][25]=a180;
+  if (hg_res6) hg_res6[25]=a180;
   a189=(a189*a096);
   a189=(a189-a135);
-  if (res[6]!=0) res[6][26]=a189;
+  if (hg_res6) hg_res6[26]=a189;
   a185=(a185*a096);
   a185=(a185-a225);
-  if (res[6]!=0) res[6][27]=a185;
+  if (hg_res6) hg_res6[27]=a185;
   a087=(1./a087);
   a087=casadi_sq(a087);
   a185=casadi_sq(a096);
   a087=(a087+a185);
-  if (res[6]!=0) res[6][28]=a087;
+  if (hg_res6) hg_res6[28]=a087;
   a096=(a096/a077);
   a096=(-a096);
-  if (res[6]!=0) res[6][29]=a096;
-  if (res[6]!=0) res[6][30]=a062;
-  if (res[6]!=0) res[6][31]=a224;
-  if (res[6]!=0) res[6][32]=a238;
-  if (res[6]!=0) res[6][33]=a005;
-  if (res[6]!=0) res[6][34]=a096;
+  if (hg_res6) hg_res6[29]=a096;
+  if (hg_res6) hg_res6[30]=a062;
+  if (hg_res6) hg_res6[31]=a224;
+  if (hg_res6) hg_res6[32]=a238;
+  if (hg_res6) hg_res6[33]=a005;
+  if (hg_res6) hg_res6[34]=a096;
   a077=(1./a077);
   a077=casadi_sq(a077);
-  if (res[6]!=0) res[6][35]=a077;
+  if (hg_res6) hg_res6[35]=a077;
   a077=casadi_fabs(a084);
   a153=casadi_fabs(a153);
   a077=casadi_fmax(a077,a153);
@@ -6099,7 +6139,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a120/a057);
   a061=casadi_fmin(a061,a120);
   a084=casadi_fmin(a084,a061);
-  if (res[7]!=0) res[7][0]=a084;
+  if (hg_res7) hg_res7[0]=a084;
   a084=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;
   a061=0.;
   a120=(a032*a089);
@@ -6303,7 +6343,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a088/a070);
   a061=casadi_fmax(a061,a088);
   a084=(a084-a061);
-  if (res[8]!=0) res[8][0]=a084;
+  if (hg_res8) hg_res8[0]=a084;
   return 0;
 }
 
@@ -6419,19 +6459,22 @@ CASADI_SYMBOL_EXPORT int ur5_edge_decoupled_control_work_bytes(casadi_int *sz_ar
 
 /* ur5_edge_decoupled_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -6456,11 +6499,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -6564,11 +6607,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -6583,30 +6626,30 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -6691,6 +6734,9 @@ CASADI_SYMBOL_EXPORT int ur5_edge_decoupled_control_safe_work_bytes(casadi_int *
 
 #include "ur5_edge.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -6737,22 +6783,67 @@ CASADI_SYMBOL_EXPORT int ur5_edge_decoupled_control_safe_work_bytes(casadi_int *
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_edge_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_edge_bits;
+#else
+typedef uint64_t ur5_edge_bits;
+#endif
+typedef char ur5_edge_bits_match[sizeof(ur5_edge_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_edge_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_EDGE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_edge_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_EDGE_TINY_INPUT;
-  return any;
+/* One entry of ur5_edge_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_edge_scan1(const unsigned char* b, ur5_edge_bits* hi, ur5_edge_bits* lo) {
+  ur5_edge_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_edge_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_edge_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_edge_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_EDGE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_EDGE_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_edge_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_EDGE_TINY_INPUT;
+  ur5_edge_bits m_inf, m_tiny, hi = 0, lo = (ur5_edge_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_edge_bits)(m_inf << 1);
+  m_tiny = (ur5_edge_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_edge_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_edge_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_edge_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_edge_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_edge_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_edge_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_EDGE_TINY_INPUT in magnitude set to 0. */
@@ -6762,32 +6853,43 @@ static void ur5_edge_flush(casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_edge_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_edge_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_edge_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -6869,11 +6971,17 @@ static void ur5_edge_dynamics_zero(ur5_edge_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_edge_dynamics_in_dense[sizeof(ur5_edge_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_edge_dynamics_out_dense[sizeof(ur5_edge_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_edge_dynamics_eval(const ur5_edge_dynamics_in* in, ur5_edge_dynamics_out* out, ur5_edge_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
-  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
-  if (ur5_edge_tiny(in->q, 6) || ur5_edge_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_edge_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_edge_flush(work->flushed.q, 6);
     ur5_edge_flush(work->flushed.q_dot, 6);
@@ -6888,7 +6996,7 @@ int ur5_edge_dynamics_eval(const ur5_edge_dynamics_in* in, ur5_edge_dynamics_out
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_edge_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_EVAL_FAILED; }
-  if (!ur5_edge_finite(out->M, 36) || !ur5_edge_finite(out->h, 6) || !ur5_edge_finite(out->g, 6) || !ur5_edge_finite(out->oMf, 16) || !ur5_edge_finite(out->J, 36) || !ur5_edge_finite(out->J_dot_q_dot, 6)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_edge_finite(out, 106)) { ur5_edge_dynamics_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_EDGE_STATUS_OK;
 }
 
@@ -6929,12 +7037,18 @@ static void ur5_edge_contact_zero(ur5_edge_contact_out* out) {
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_edge_contact_in_dense[sizeof(ur5_edge_contact_in) == 18 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_edge_contact_out_dense[sizeof(ur5_edge_contact_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_edge_contact_eval(const ur5_edge_contact_in* in, ur5_edge_contact_out* out, ur5_edge_contact_workspace* work) {
+  int scan;
   int status = UR5_EDGE_STATUS_OK;
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
-  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6) || !ur5_edge_finite(in->v_e, 6)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
-  if (ur5_edge_tiny(in->q, 6) || ur5_edge_tiny(in->q_dot, 6) || ur5_edge_tiny(in->v_e, 6)) {  /* read as 0 */
+  scan = ur5_edge_scan(in, 18);  /* every input, one pass */
+  if (scan < 0) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_edge_flush(work->flushed.q, 6);
     ur5_edge_flush(work->flushed.q_dot, 6);
@@ -6951,7 +7065,7 @@ int ur5_edge_contact_eval(const ur5_edge_contact_in* in, ur5_edge_contact_out* o
   work->res[4] = out->pivot_ratio;
   if (ur5_edge_contact(work->arg, work->res, work->iw, work->w, 0)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_edge_finite(out->N, 12) || !ur5_edge_finite(out->T, 24) || !ur5_edge_finite(out->T_dot_beta, 6) || !ur5_edge_finite(out->theta, 6) || !ur5_edge_finite(out->pivot_ratio, 1)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_edge_finite(out, 49)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_EDGE_STATUS_NEAR_SINGULAR) status = UR5_EDGE_STATUS_NEAR_SINGULAR;
   return status;
@@ -7027,12 +7141,18 @@ static int ur5_edge_decoupled_control_refuse(const ur5_edge_decoupled_control_in
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_edge_decoupled_control_in_dense[sizeof(ur5_edge_decoupled_control_in) == 186 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_edge_decoupled_control_out_dense[sizeof(ur5_edge_decoupled_control_out) == 74 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_edge_decoupled_control_eval(const ur5_edge_decoupled_control_in* in, ur5_edge_decoupled_control_out* out, ur5_edge_decoupled_control_workspace* work) {
+  int scan;
   int status = UR5_EDGE_STATUS_OK;
   if (!out) return UR5_EDGE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_edge_decoupled_control_zero(out); return UR5_EDGE_STATUS_NULL_POINTER; }
-  if (!ur5_edge_finite(in->q, 6) || !ur5_edge_finite(in->q_dot, 6) || !ur5_edge_finite(in->N, 12) || !ur5_edge_finite(in->T, 24) || !ur5_edge_finite(in->T_dot_beta, 6) || !ur5_edge_finite(in->Phi_e, 36) || !ur5_edge_finite(in->b_e, 6) || !ur5_edge_finite(in->A, 36) || !ur5_edge_finite(in->B, 36) || !ur5_edge_finite(in->theta_dot_prime_u, 6) || !ur5_edge_finite(in->f_c_u, 6) || !ur5_edge_finite(in->tau_0, 6)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_NONFINITE_INPUT);
-  if (ur5_edge_tiny(in->q, 6) || ur5_edge_tiny(in->q_dot, 6) || ur5_edge_tiny(in->N, 12) || ur5_edge_tiny(in->T, 24) || ur5_edge_tiny(in->T_dot_beta, 6) || ur5_edge_tiny(in->Phi_e, 36) || ur5_edge_tiny(in->b_e, 6) || ur5_edge_tiny(in->A, 36) || ur5_edge_tiny(in->B, 36) || ur5_edge_tiny(in->theta_dot_prime_u, 6) || ur5_edge_tiny(in->f_c_u, 6) || ur5_edge_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_edge_scan(in, 186);  /* every input, one pass */
+  if (scan < 0) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_edge_flush(work->flushed.q, 6);
     ur5_edge_flush(work->flushed.q_dot, 6);
@@ -7075,7 +7195,7 @@ int ur5_edge_decoupled_control_eval(const ur5_edge_decoupled_control_in* in, ur5
   if (ur5_edge_decoupled_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_EVAL_FAILED);
   if (!(out->orthogonality[0] > 0)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_edge_finite(out->tau, 6) || !ur5_edge_finite(out->tau_unsaturated, 6) || !ur5_edge_finite(out->tau_safe, 6) || !ur5_edge_finite(out->f, 6) || !ur5_edge_finite(out->theta_dot_prime_cmd, 6) || !ur5_edge_finite(out->f_c_cmd, 6) || !ur5_edge_finite(out->Lambda_0, 36) || !ur5_edge_finite(out->pivot_ratio, 1) || !ur5_edge_finite(out->orthogonality, 1)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_edge_finite(out, 74)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_EDGE_STATUS_NEAR_SINGULAR) status = UR5_EDGE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

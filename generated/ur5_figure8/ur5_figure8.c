@@ -151,7 +151,18 @@ static const casadi_int casadi_s4[3] = {6, 5, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
 /* ur5_figure8_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[6] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -167,23 +178,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -199,7 +210,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -342,7 +353,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -387,7 +398,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -401,7 +412,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -425,7 +436,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -439,7 +450,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -452,8 +463,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -468,44 +479,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -522,7 +533,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -583,7 +594,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -648,7 +659,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -658,7 +669,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -1003,7 +1014,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1039,11 +1050,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1146,7 +1157,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1159,12 +1170,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1187,7 +1198,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1208,7 +1219,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1226,8 +1237,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1237,7 +1248,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1246,25 +1257,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1279,7 +1290,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1293,7 +1304,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1303,97 +1314,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1467,19 +1478,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1489,19 +1500,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1591,73 +1602,78 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_dynamics_work_bytes(casadi_int *sz_arg, cas
 
 /* ur5_figure8_surface:(u[5],u_dot[5])->(phi[6],J_r[6x5],J_r_dot_u_dot[6],B[6]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=arg[0]? arg[0][0] : 0;
-  if (res[0]!=0) res[0][0]=a0;
+  a0=hg_arg0[0];
+  if (hg_res0) hg_res0[0]=a0;
   a1=2.9999999999999999e-01;
   a0=(a1*a0);
   a2=2.0000000000000001e-01;
-  a3=arg[0]? arg[0][1] : 0;
+  a3=hg_arg0[1];
   a4=(a2*a3);
   a0=(a0+a4);
   a4=2.3008719999999999e-01;
   a0=(a0+a4);
-  if (res[0]!=0) res[0][1]=a0;
-  if (res[0]!=0) res[0][2]=a3;
-  a3=arg[0]? arg[0][2] : 0;
-  if (res[0]!=0) res[0][3]=a3;
-  a3=arg[0]? arg[0][3] : 0;
-  if (res[0]!=0) res[0][4]=a3;
-  a3=arg[0]? arg[0][4] : 0;
-  if (res[0]!=0) res[0][5]=a3;
+  if (hg_res0) hg_res0[1]=a0;
+  if (hg_res0) hg_res0[2]=a3;
+  a3=hg_arg0[2];
+  if (hg_res0) hg_res0[3]=a3;
+  a3=hg_arg0[3];
+  if (hg_res0) hg_res0[4]=a3;
+  a3=hg_arg0[4];
+  if (hg_res0) hg_res0[5]=a3;
   a3=1.;
-  if (res[1]!=0) res[1][0]=a3;
-  if (res[1]!=0) res[1][1]=a1;
+  if (hg_res1) hg_res1[0]=a3;
+  if (hg_res1) hg_res1[1]=a1;
   a1=0.;
-  if (res[1]!=0) res[1][2]=a1;
-  if (res[1]!=0) res[1][3]=a1;
-  if (res[1]!=0) res[1][4]=a1;
-  if (res[1]!=0) res[1][5]=a1;
-  if (res[1]!=0) res[1][6]=a1;
-  if (res[1]!=0) res[1][7]=a2;
-  if (res[1]!=0) res[1][8]=a3;
-  if (res[1]!=0) res[1][9]=a1;
-  if (res[1]!=0) res[1][10]=a1;
-  if (res[1]!=0) res[1][11]=a1;
-  if (res[1]!=0) res[1][12]=a1;
-  if (res[1]!=0) res[1][13]=a1;
-  if (res[1]!=0) res[1][14]=a1;
-  if (res[1]!=0) res[1][15]=a3;
-  if (res[1]!=0) res[1][16]=a1;
-  if (res[1]!=0) res[1][17]=a1;
-  if (res[1]!=0) res[1][18]=a1;
-  if (res[1]!=0) res[1][19]=a1;
-  if (res[1]!=0) res[1][20]=a1;
-  if (res[1]!=0) res[1][21]=a1;
-  if (res[1]!=0) res[1][22]=a3;
-  if (res[1]!=0) res[1][23]=a1;
-  if (res[1]!=0) res[1][24]=a1;
-  if (res[1]!=0) res[1][25]=a1;
-  if (res[1]!=0) res[1][26]=a1;
-  if (res[1]!=0) res[1][27]=a1;
-  if (res[1]!=0) res[1][28]=a1;
-  if (res[1]!=0) res[1][29]=a3;
-  if (res[2]!=0) res[2][0]=a1;
-  if (res[2]!=0) res[2][1]=a1;
-  if (res[2]!=0) res[2][2]=a1;
-  if (res[2]!=0) res[2][3]=a1;
-  if (res[2]!=0) res[2][4]=a1;
-  if (res[2]!=0) res[2][5]=a1;
+  if (hg_res1) hg_res1[2]=a1;
+  if (hg_res1) hg_res1[3]=a1;
+  if (hg_res1) hg_res1[4]=a1;
+  if (hg_res1) hg_res1[5]=a1;
+  if (hg_res1) hg_res1[6]=a1;
+  if (hg_res1) hg_res1[7]=a2;
+  if (hg_res1) hg_res1[8]=a3;
+  if (hg_res1) hg_res1[9]=a1;
+  if (hg_res1) hg_res1[10]=a1;
+  if (hg_res1) hg_res1[11]=a1;
+  if (hg_res1) hg_res1[12]=a1;
+  if (hg_res1) hg_res1[13]=a1;
+  if (hg_res1) hg_res1[14]=a1;
+  if (hg_res1) hg_res1[15]=a3;
+  if (hg_res1) hg_res1[16]=a1;
+  if (hg_res1) hg_res1[17]=a1;
+  if (hg_res1) hg_res1[18]=a1;
+  if (hg_res1) hg_res1[19]=a1;
+  if (hg_res1) hg_res1[20]=a1;
+  if (hg_res1) hg_res1[21]=a1;
+  if (hg_res1) hg_res1[22]=a3;
+  if (hg_res1) hg_res1[23]=a1;
+  if (hg_res1) hg_res1[24]=a1;
+  if (hg_res1) hg_res1[25]=a1;
+  if (hg_res1) hg_res1[26]=a1;
+  if (hg_res1) hg_res1[27]=a1;
+  if (hg_res1) hg_res1[28]=a1;
+  if (hg_res1) hg_res1[29]=a3;
+  if (hg_res2) hg_res2[0]=a1;
+  if (hg_res2) hg_res2[1]=a1;
+  if (hg_res2) hg_res2[2]=a1;
+  if (hg_res2) hg_res2[3]=a1;
+  if (hg_res2) hg_res2[4]=a1;
+  if (hg_res2) hg_res2[5]=a1;
   a3=-2.8221626051507898e-01;
-  if (res[3]!=0) res[3][0]=a3;
+  if (hg_res3) hg_res3[0]=a3;
   a3=9.4072086838359703e-01;
-  if (res[3]!=0) res[3][1]=a3;
+  if (hg_res3) hg_res3[1]=a3;
   a3=-1.8814417367671901e-01;
-  if (res[3]!=0) res[3][2]=a3;
-  if (res[3]!=0) res[3][3]=a1;
-  if (res[3]!=0) res[3][4]=a1;
-  if (res[3]!=0) res[3][5]=a1;
+  if (hg_res3) hg_res3[2]=a3;
+  if (hg_res3) hg_res3[3]=a1;
+  if (hg_res3) hg_res3[4]=a1;
+  if (hg_res3) hg_res3[5]=a1;
   return 0;
 }
 
@@ -1743,16 +1759,23 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_surface_work_bytes(casadi_int *sz_arg, casa
 
 /* ur5_figure8_surface_coordinates:(q[6],q_dot[6])->(u[5],u_dot[5],X[6],residual,pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40;
   a00=4.2499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a03=4.8966386501092529e-12;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=sin(a04);
   a06=(a03*a05);
   a04=cos(a04);
@@ -1770,7 +1793,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a03*a04);
   a14=(a14-a05);
   a05=(a02*a14);
-  a15=arg[0]? arg[0][2] : 0;
+  a15=hg_arg0[2];
   a16=sin(a15);
   a17=(a05*a16);
   a15=cos(a15);
@@ -1785,7 +1808,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=(a05*a15);
   a08=(a08*a16);
   a05=(a05-a08);
-  a08=arg[0]? arg[0][3] : 0;
+  a08=hg_arg0[3];
   a22=sin(a08);
   a23=(a03*a22);
   a08=cos(a08);
@@ -1802,7 +1825,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a23);
   a17=(a17*a08);
   a05=(a05-a17);
-  a17=arg[0]? arg[0][4] : 0;
+  a17=hg_arg0[4];
   a23=sin(a17);
   a28=(a05*a23);
   a17=cos(a17);
@@ -1810,7 +1833,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a29);
   a29=(a27*a28);
   a29=(a22-a29);
-  if (res[0]!=0) res[0][0]=a29;
+  if (hg_res0) hg_res0[0]=a29;
   a30=8.9159000000000002e-02;
   a31=(a00*a14);
   a31=(a30+a31);
@@ -1834,9 +1857,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a32=(a04*a23);
   a35=(a27*a32);
   a34=(a34+a35);
-  if (res[0]!=0) res[0][1]=a34;
+  if (hg_res0) hg_res0[1]=a34;
   a36=(a03*a32);
-  a37=arg[0]? arg[0][5] : 0;
+  a37=hg_arg0[5];
   a38=cos(a37);
   a39=(a33*a38);
   a04=(a04*a17);
@@ -1847,7 +1870,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a39);
   a03=(a32+a03);
   a39=atan2(a36,a03);
-  if (res[0]!=0) res[0][2]=a39;
+  if (hg_res0) hg_res0[2]=a39;
   a04=(a04*a38);
   a40=(a33*a37);
   a04=(a04+a40);
@@ -1856,7 +1879,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a36=(a36+a03);
   a36=sqrt(a36);
   a04=atan2(a04,a36);
-  if (res[0]!=0) res[0][3]=a04;
+  if (hg_res0) hg_res0[3]=a04;
   a14=(a01*a14);
   a36=(a14*a15);
   a07=(a01*a07);
@@ -1884,10 +1907,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a25*a37);
   a05=(a05-a37);
   a08=atan2(a08,a05);
-  if (res[0]!=0) res[0][4]=a08;
+  if (hg_res0) hg_res0[4]=a08;
   a30=(a34-a30);
   a05=(a02*a30);
-  a37=arg[1]? arg[1][1] : 0;
+  a37=hg_arg1[1];
   a05=(a05*a37);
   a11=(a11*a02);
   a10=(a10*a02);
@@ -1905,30 +1928,30 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17-a03);
   a27=(a27*a17);
   a21=(a21+a27);
-  a03=arg[1]? arg[1][0] : 0;
+  a03=hg_arg1[0];
   a23=(a21*a03);
   a05=(a05-a23);
   a31=(a34-a31);
   a23=(a02*a31);
-  a14=arg[1]? arg[1][2] : 0;
+  a14=hg_arg1[2];
   a23=(a23*a14);
   a05=(a05+a23);
   a06=(a34-a06);
   a23=(a02*a06);
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a23=(a23*a00);
   a05=(a05+a23);
   a23=(a36*a06);
   a19=(a21-a19);
   a07=(a33*a19);
   a23=(a23-a07);
-  a07=arg[1]? arg[1][4] : 0;
+  a07=hg_arg1[4];
   a23=(a23*a07);
   a05=(a05+a23);
   a23=(a17*a35);
   a38=(a32*a27);
   a23=(a23-a38);
-  a38=arg[1]? arg[1][5] : 0;
+  a38=hg_arg1[5];
   a23=(a23*a38);
   a05=(a05+a23);
   a23=2.9999999999999999e-01;
@@ -2000,8 +2023,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a35*a26);
   a05=(a05-a35);
   a05=(a05/a31);
-  if (res[1]!=0) res[1][0]=a05;
-  if (res[1]!=0) res[1][1]=a26;
+  if (hg_res1) hg_res1[0]=a05;
+  if (hg_res1) hg_res1[1]=a26;
   a26=sin(a08);
   a05=cos(a04);
   a31=(a26/a05);
@@ -2025,7 +2048,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(a31-a27);
   a31=(a31*a38);
   a22=(a22+a31);
-  if (res[1]!=0) res[1][2]=a22;
+  if (hg_res1) hg_res1[2]=a22;
   a22=(a26*a01);
   a31=(a19*a02);
   a22=(a22+a31);
@@ -2044,7 +2067,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22+a27);
   a22=(a22*a38);
   a31=(a31+a22);
-  if (res[1]!=0) res[1][3]=a31;
+  if (hg_res1) hg_res1[3]=a31;
   a31=sin(a04);
   a26=(a26*a31);
   a26=(a26/a05);
@@ -2071,13 +2094,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26+a32);
   a26=(a26*a38);
   a03=(a03+a26);
-  if (res[1]!=0) res[1][4]=a03;
-  if (res[2]!=0) res[2][0]=a29;
-  if (res[2]!=0) res[2][1]=a21;
-  if (res[2]!=0) res[2][2]=a34;
-  if (res[2]!=0) res[2][3]=a39;
-  if (res[2]!=0) res[2][4]=a04;
-  if (res[2]!=0) res[2][5]=a08;
+  if (hg_res1) hg_res1[4]=a03;
+  if (hg_res2) hg_res2[0]=a29;
+  if (hg_res2) hg_res2[1]=a21;
+  if (hg_res2) hg_res2[2]=a34;
+  if (hg_res2) hg_res2[3]=a39;
+  if (hg_res2) hg_res2[4]=a04;
+  if (hg_res2) hg_res2[5]=a08;
   a23=(a23*a29);
   a06=(a06*a34);
   a23=(a23+a06);
@@ -2085,7 +2108,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=(a23+a06);
   a21=(a21-a23);
   a21=casadi_fabs(a21);
-  if (res[3]!=0) res[3][0]=a21;
+  if (hg_res3) hg_res3[0]=a21;
   a21=9.1743119266055040e-01;
   a23=1.0000000000000000e-02;
   a05=casadi_fabs(a05);
@@ -2093,7 +2116,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=1.;
   a23=(a23?a05:0);
   a21=casadi_fmin(a21,a23);
-  if (res[4]!=0) res[4][0]=a21;
+  if (hg_res4) hg_res4[0]=a21;
   return 0;
 }
 
@@ -2181,6 +2204,14 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_surface_coordinates_work_bytes(casadi_int *
 
 /* ur5_figure8_surface_dynamics:(q[6],q_dot[6],u[5],u_dot[5],tau[6])->(H[6x5],N_cal[6],u_ddot[5],lambda,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2200,10 +2231,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a180, a181, a182, a183, a184, a185, a186, a187, a188, a189, a190, a191;
   casadi_real a192, a193, a194, a195, a196, a197, a198;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -2221,7 +2252,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=sin(a016);
   a018=(a015*a017);
   a016=cos(a016);
@@ -2236,7 +2267,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a015*a016);
   a024=(a008*a017);
   a023=(a023-a024);
-  a024=arg[0]? arg[0][3] : 0;
+  a024=hg_arg0[3];
   a025=sin(a024);
   a026=(a003*a025);
   a024=cos(a024);
@@ -2253,7 +2284,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a024+a026);
   a033=(a018*a026);
   a032=(a032-a033);
-  a033=arg[0]? arg[0][4] : 0;
+  a033=hg_arg0[4];
   a034=sin(a033);
   a035=(a032*a034);
   a033=cos(a033);
@@ -2386,7 +2417,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a078=(a062*a033);
   a079=(a002*a034);
   a078=(a078+a079);
-  a079=arg[0]? arg[0][5] : 0;
+  a079=hg_arg0[5];
   a080=cos(a079);
   a081=(a078*a080);
   a079=sin(a079);
@@ -2784,7 +2815,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a060*a144);
   a138=(a138-a145);
   a138=(a138-a135);
-  if (res[0]!=0) res[0][0]=a138;
+  if (hg_res0) hg_res0[0]=a138;
   a138=(a049*a144);
   a145=(a048*a074);
   a138=(a138+a145);
@@ -2796,7 +2827,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138+a146);
   a147=(a101*a135);
   a138=(a138-a147);
-  if (res[0]!=0) res[0][1]=a138;
+  if (hg_res0) hg_res0[1]=a138;
   a138=(a065*a144);
   a148=(a064*a074);
   a138=(a138+a148);
@@ -2805,7 +2836,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138-a145);
   a138=(a138+a146);
   a138=(a138-a147);
-  if (res[0]!=0) res[0][2]=a138;
+  if (hg_res0) hg_res0[2]=a138;
   a138=(a066*a144);
   a148=(a041*a074);
   a138=(a138+a148);
@@ -2814,7 +2845,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138-a145);
   a138=(a138+a146);
   a138=(a138-a147);
-  if (res[0]!=0) res[0][3]=a138;
+  if (hg_res0) hg_res0[3]=a138;
   a138=(a068*a144);
   a147=(a067*a074);
   a138=(a138+a147);
@@ -2826,7 +2857,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138+a147);
   a147=(a104*a135);
   a138=(a138-a147);
-  if (res[0]!=0) res[0][4]=a138;
+  if (hg_res0) hg_res0[4]=a138;
   a144=(a070*a144);
   a074=(a069*a074);
   a144=(a144+a074);
@@ -2838,7 +2869,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144+a143);
   a135=(a105*a135);
   a144=(a144-a135);
-  if (res[0]!=0) res[0][5]=a144;
+  if (hg_res0) hg_res0[5]=a144;
   a144=2.0000000000000001e-01;
   a135=(a144/a077);
   a143=(a117*a135);
@@ -2901,7 +2932,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a036*a135);
   a147=(a147+a146);
   a147=(a147-a137);
-  if (res[0]!=0) res[0][6]=a147;
+  if (hg_res0) hg_res0[6]=a147;
   a147=(a048*a135);
   a146=(a049*a074);
   a147=(a147-a146);
@@ -2913,7 +2944,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a145);
   a148=(a101*a137);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][7]=a147;
+  if (hg_res0) hg_res0[7]=a147;
   a147=(a064*a135);
   a149=(a065*a074);
   a147=(a147-a149);
@@ -2922,7 +2953,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a146);
   a147=(a147+a145);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][8]=a147;
+  if (hg_res0) hg_res0[8]=a147;
   a147=(a041*a135);
   a149=(a066*a074);
   a147=(a147-a149);
@@ -2931,7 +2962,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a146);
   a147=(a147+a145);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][9]=a147;
+  if (hg_res0) hg_res0[9]=a147;
   a147=(a067*a135);
   a148=(a068*a074);
   a147=(a147-a148);
@@ -2943,7 +2974,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a148);
   a148=(a104*a137);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][10]=a147;
+  if (hg_res0) hg_res0[10]=a147;
   a135=(a069*a135);
   a074=(a070*a074);
   a135=(a135-a074);
@@ -2955,7 +2986,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a135+a138);
   a137=(a105*a137);
   a135=(a135-a137);
-  if (res[0]!=0) res[0][11]=a135;
+  if (hg_res0) hg_res0[11]=a135;
   a135=(1./a132);
   a137=(a124/a132);
   a138=(a133/a132);
@@ -3000,7 +3031,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=(a036*a143);
   a147=(a147-a148);
   a147=(a147-a137);
-  if (res[0]!=0) res[0][12]=a147;
+  if (hg_res0) hg_res0[12]=a147;
   a147=(a111*a074);
   a148=(a049*a138);
   a145=(a048*a143);
@@ -3012,7 +3043,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a145);
   a146=(a101*a137);
   a147=(a147-a146);
-  if (res[0]!=0) res[0][13]=a147;
+  if (hg_res0) hg_res0[13]=a147;
   a147=(a113*a074);
   a149=(a065*a138);
   a150=(a064*a143);
@@ -3021,7 +3052,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a148);
   a147=(a147+a145);
   a147=(a147-a146);
-  if (res[0]!=0) res[0][14]=a147;
+  if (hg_res0) hg_res0[14]=a147;
   a147=(a114*a074);
   a149=(a066*a138);
   a150=(a041*a143);
@@ -3030,7 +3061,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a148);
   a147=(a147+a145);
   a147=(a147-a146);
-  if (res[0]!=0) res[0][15]=a147;
+  if (hg_res0) hg_res0[15]=a147;
   a147=(a125*a135);
   a146=(a068*a138);
   a145=(a067*a143);
@@ -3042,7 +3073,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a146);
   a146=(a104*a137);
   a147=(a147-a146);
-  if (res[0]!=0) res[0][16]=a147;
+  if (hg_res0) hg_res0[16]=a147;
   a074=(a112*a074);
   a138=(a070*a138);
   a143=(a069*a143);
@@ -3054,7 +3085,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=(a074+a136);
   a137=(a105*a137);
   a074=(a074-a137);
-  if (res[0]!=0) res[0][17]=a074;
+  if (hg_res0) hg_res0[17]=a074;
   a074=(1./a134);
   a137=(a103/a134);
   a137=(a137/a142);
@@ -3094,7 +3125,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a036*a135);
   a147=(a147-a146);
   a147=(a147-a137);
-  if (res[0]!=0) res[0][18]=a147;
+  if (hg_res0) hg_res0[18]=a147;
   a147=(a111*a138);
   a146=(a049*a136);
   a145=(a048*a135);
@@ -3106,7 +3137,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147+a145);
   a148=(a101*a137);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][19]=a147;
+  if (hg_res0) hg_res0[19]=a147;
   a147=(a113*a138);
   a149=(a065*a136);
   a150=(a064*a135);
@@ -3115,7 +3146,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a146);
   a147=(a147+a145);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][20]=a147;
+  if (hg_res0) hg_res0[20]=a147;
   a147=(a114*a138);
   a149=(a066*a136);
   a150=(a041*a135);
@@ -3124,7 +3155,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a146);
   a147=(a147+a145);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][21]=a147;
+  if (hg_res0) hg_res0[21]=a147;
   a147=(a088*a074);
   a148=(a068*a136);
   a145=(a067*a135);
@@ -3136,7 +3167,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a148);
   a148=(a104*a137);
   a147=(a147-a148);
-  if (res[0]!=0) res[0][22]=a147;
+  if (hg_res0) hg_res0[22]=a147;
   a138=(a112*a138);
   a136=(a070*a136);
   a135=(a069*a135);
@@ -3148,7 +3179,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138+a074);
   a137=(a105*a137);
   a138=(a138-a137);
-  if (res[0]!=0) res[0][23]=a138;
+  if (hg_res0) hg_res0[23]=a138;
   a138=(1./a142);
   a138=(a138/a142);
   a137=(a106*a138);
@@ -3185,7 +3216,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a148=(a036*a074);
   a147=(a147-a148);
   a147=(a147+a138);
-  if (res[0]!=0) res[0][24]=a147;
+  if (hg_res0) hg_res0[24]=a147;
   a147=(a111*a143);
   a148=(a049*a137);
   a145=(a048*a074);
@@ -3197,7 +3228,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a145);
   a146=(a101*a138);
   a147=(a147+a146);
-  if (res[0]!=0) res[0][25]=a147;
+  if (hg_res0) hg_res0[25]=a147;
   a147=(a113*a143);
   a149=(a065*a137);
   a150=(a064*a074);
@@ -3206,7 +3237,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a148);
   a147=(a147-a145);
   a147=(a147+a146);
-  if (res[0]!=0) res[0][26]=a147;
+  if (hg_res0) hg_res0[26]=a147;
   a147=(a114*a143);
   a149=(a066*a137);
   a150=(a041*a074);
@@ -3215,7 +3246,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147-a148);
   a147=(a147-a145);
   a147=(a147+a146);
-  if (res[0]!=0) res[0][27]=a147;
+  if (hg_res0) hg_res0[27]=a147;
   a147=(a104*a138);
   a146=(a068*a137);
   a145=(a067*a074);
@@ -3227,7 +3258,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a088*a135);
   a146=(a146+a145);
   a147=(a147-a146);
-  if (res[0]!=0) res[0][28]=a147;
+  if (hg_res0) hg_res0[28]=a147;
   a143=(a112*a143);
   a137=(a070*a137);
   a074=(a069*a074);
@@ -3239,7 +3270,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a143=(a143-a135);
   a138=(a105*a138);
   a143=(a143+a138);
-  if (res[0]!=0) res[0][29]=a143;
+  if (hg_res0) hg_res0[29]=a143;
   a143=6.6600000000000001e-03;
   a138=1.5107400000000000e-02;
   a135=4.0949999999999997e-03;
@@ -3391,13 +3422,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=-2.4534188239275001e-01;
   a163=(a163-a164);
   a143=(a143+a163);
-  a163=arg[1]? arg[1][1] : 0;
+  a163=hg_arg1[1];
   a004=(a004*a163);
   a164=(a003*a004);
   a005=(a005*a163);
   a164=(a164-a005);
   a159=(a016*a164);
-  a156=arg[1]? arg[1][2] : 0;
+  a156=hg_arg1[2];
   a162=(a017*a156);
   a174=(a006*a162);
   a159=(a159-a174);
@@ -3409,7 +3440,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a175=(a175-a004);
   a159=(a159+a175);
   a175=(a029*a159);
-  a004=arg[1]? arg[1][3] : 0;
+  a004=hg_arg1[3];
   a025=(a025*a004);
   a176=(a003*a025);
   a024=(a024*a004);
@@ -3430,7 +3461,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a025=(a025-a178);
   a175=(a175+a025);
   a025=(a034*a175);
-  a178=arg[1]? arg[1][4] : 0;
+  a178=hg_arg1[4];
   a179=(a033*a178);
   a180=(a045*a179);
   a025=(a025+a180);
@@ -3449,7 +3480,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a159=(a182+a159);
   a159=(a180-a159);
   a043=(a002*a159);
-  a040=arg[1]? arg[1][0] : 0;
+  a040=hg_arg1[0];
   a183=(a001*a040);
   a184=(a038*a183);
   a043=(a043-a184);
@@ -3534,7 +3565,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055-a058);
   a055=(a178*a055);
   a043=(a043+a055);
-  a055=arg[1]? arg[1][5] : 0;
+  a055=hg_arg1[5];
   a058=(a061*a180);
   a193=(a047*a054);
   a058=(a058-a193);
@@ -4604,7 +4635,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a014);
   a096=(a096-a011);
   a050=(a050+a096);
-  if (res[1]!=0) res[1][0]=a050;
+  if (hg_res1) hg_res1[0]=a050;
   a096=(a127*a073);
   a153=(a034*a153);
   a153=(a153*a034);
@@ -4672,7 +4703,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a169+a000);
   a115=(a115+a000);
   a096=(a096+a115);
-  if (res[1]!=0) res[1][1]=a096;
+  if (hg_res1) hg_res1[1]=a096;
   a115=(a090*a073);
   a000=(a167*a077);
   a115=(a115+a000);
@@ -4683,7 +4714,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=(a115+a157);
   a115=(a115+a149);
   a115=(a115+a169);
-  if (res[1]!=0) res[1][2]=a115;
+  if (hg_res1) hg_res1[2]=a115;
   a169=(a172*a073);
   a000=(a145*a077);
   a169=(a169+a000);
@@ -4694,7 +4725,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a169=(a169+a157);
   a169=(a169+a149);
   a169=(a169+a084);
-  if (res[1]!=0) res[1][3]=a169;
+  if (hg_res1) hg_res1[3]=a169;
   a084=(a155*a073);
   a149=(a152*a077);
   a084=(a084+a149);
@@ -4705,7 +4736,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a147*a154);
   a084=(a084+a154);
   a084=(a084+a054);
-  if (res[1]!=0) res[1][4]=a084;
+  if (hg_res1) hg_res1[4]=a084;
   a073=(a173*a073);
   a077=(a074*a077);
   a073=(a073+a077);
@@ -4716,13 +4747,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a137*a058);
   a073=(a073+a058);
   a073=(a073+a025);
-  if (res[1]!=0) res[1][5]=a073;
-  a025=arg[4]? arg[4][1] : 0;
+  if (hg_res1) hg_res1[5]=a073;
+  a025=hg_arg4[1];
   a025=(a025-a096);
   a096=casadi_fmax(a143,a072);
   a096=sqrt(a096);
   a127=(a127/a096);
-  a058=arg[4]? arg[4][0] : 0;
+  a058=hg_arg4[0];
   a058=(a058-a050);
   a058=(a058/a096);
   a050=(a127*a058);
@@ -4736,7 +4767,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a171=(a090*a127);
   a167=(a167-a171);
   a167=(a167/a151);
-  a171=arg[4]? arg[4][2] : 0;
+  a171=hg_arg4[2];
   a171=(a171-a115);
   a115=(a090*a058);
   a077=(a167*a025);
@@ -4758,7 +4789,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a054+a154);
   a150=(a150-a054);
   a150=(a150/a077);
-  a054=arg[4]? arg[4][3] : 0;
+  a054=hg_arg4[3];
   a054=(a054-a169);
   a169=(a172*a058);
   a154=(a145*a025);
@@ -4791,7 +4822,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a027);
   a152=(a152-a149);
   a152=(a152/a154);
-  a149=arg[4]? arg[4][4] : 0;
+  a149=hg_arg4[4];
   a149=(a149-a084);
   a084=(a155*a058);
   a027=(a157*a025);
@@ -4836,7 +4867,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a074*a152);
   a013=(a013+a033);
   a013=(a013/a027);
-  a033=arg[4]? arg[4][5] : 0;
+  a033=hg_arg4[5];
   a033=(a033-a073);
   a073=(a173*a058);
   a005=(a021*a025);
@@ -5167,8 +5198,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111*a144);
   a142=(a142-a111);
   a142=(a142/a037);
-  if (res[2]!=0) res[2][0]=a142;
-  if (res[2]!=0) res[2][1]=a144;
+  if (hg_res2) hg_res2[0]=a142;
+  if (hg_res2) hg_res2[1]=a144;
   a144=(a122*a025);
   a142=(a122*a171);
   a144=(a144+a142);
@@ -5237,7 +5268,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037+a111);
   a037=(a037*a035);
   a144=(a144-a037);
-  if (res[2]!=0) res[2][2]=a144;
+  if (hg_res2) hg_res2[2]=a144;
   a144=(a086*a025);
   a037=(a086*a171);
   a144=(a144+a037);
@@ -5306,7 +5337,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111+a126);
   a111=(a111*a035);
   a144=(a144-a111);
-  if (res[2]!=0) res[2][3]=a144;
+  if (hg_res2) hg_res2[3]=a144;
   a025=(a101*a025);
   a058=(a058+a025);
   a171=(a101*a171);
@@ -5390,8 +5421,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a185=(a185+a085);
   a185=(a185*a035);
   a058=(a058-a185);
-  if (res[2]!=0) res[2][4]=a058;
-  if (res[3]!=0) res[3][0]=a035;
+  if (hg_res2) hg_res2[4]=a058;
+  if (hg_res3) hg_res3[0]=a035;
   a035=casadi_fabs(a071);
   a075=casadi_fabs(a075);
   a035=casadi_fmax(a035,a075);
@@ -5450,7 +5481,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=9.1743119266055040e-01;
   a143=casadi_fmin(a143,a112);
   a071=casadi_fmin(a071,a143);
-  if (res[4]!=0) res[4][0]=a071;
+  if (hg_res4) hg_res4[0]=a071;
   return 0;
 }
 
@@ -5544,6 +5575,29 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_surface_dynamics_work_bytes(casadi_int *sz_
 
 /* ur5_figure8_cole_control:(q[6],q_dot[6],u_d[5],u_dot_d[5],u_ddot_d[5],lambda_d,f_meas[6],z,k_p,k_v,k_f,dt)->(tau[6],tau_unsaturated[6],tau_safe[6],u[5],u_dot[5],lambda,e_r[5],e_f,z_next,residual,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5568,23 +5622,23 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a240, a241, a242, a243, a244, a245;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -5600,7 +5654,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a023=(a001*a009);
   a024=(a010+a023);
-  a025=arg[0]? arg[0][4] : 0;
+  a025=hg_arg0[4];
   a026=cos(a025);
   a027=(a018*a015);
   a028=(a027*a014);
@@ -5743,7 +5797,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=-2.4534188239275001e-01;
   a039=(a039-a040);
   a000=(a000+a039);
-  a039=arg[0]? arg[0][0] : 0;
+  a039=hg_arg0[0];
   a040=cos(a039);
   a042=(a042+a003);
   a035=(a040*a042);
@@ -6302,24 +6356,24 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a178=(a092*a177);
   a171=(a171-a178);
   a171=(a171-a168);
-  a178=arg[4]? arg[4][0] : 0;
-  a179=arg[9]? arg[9][0] : 0;
-  a180=arg[3]? arg[3][0] : 0;
-  a181=arg[1]? arg[1][1] : 0;
+  a178=hg_arg4[0];
+  a179=hg_arg9[0];
+  a180=hg_arg3[0];
+  a181=hg_arg1[1];
   a182=(a081*a181);
-  a183=arg[1]? arg[1][0] : 0;
+  a183=hg_arg1[0];
   a184=(a092*a183);
   a182=(a182-a184);
-  a184=arg[1]? arg[1][2] : 0;
+  a184=hg_arg1[2];
   a185=(a097*a184);
   a182=(a182+a185);
-  a185=arg[1]? arg[1][3] : 0;
+  a185=hg_arg1[3];
   a186=(a099*a185);
   a182=(a182+a186);
-  a186=arg[1]? arg[1][4] : 0;
+  a186=hg_arg1[4];
   a187=(a101*a186);
   a182=(a182+a187);
-  a187=arg[1]? arg[1][5] : 0;
+  a187=hg_arg1[5];
   a188=(a103*a187);
   a182=(a182+a188);
   a188=(a068*a183);
@@ -6361,8 +6415,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a180=(a180-a182);
   a180=(a179*a180);
   a178=(a178+a180);
-  a180=arg[8]? arg[8][0] : 0;
-  a189=arg[2]? arg[2][0] : 0;
+  a180=hg_arg8[0];
+  a189=hg_arg2[0];
   a189=(a189-a068);
   a190=(a180*a189);
   a178=(a178+a190);
@@ -6428,12 +6482,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a198=(a068*a190);
   a197=(a197+a198);
   a197=(a197-a193);
-  a198=arg[4]? arg[4][1] : 0;
-  a199=arg[3]? arg[3][1] : 0;
+  a198=hg_arg4[1];
+  a199=hg_arg3[1];
   a199=(a199-a188);
   a199=(a179*a199);
   a198=(a198+a199);
-  a199=arg[2]? arg[2][1] : 0;
+  a199=hg_arg2[1];
   a199=(a199-a076);
   a200=(a180*a199);
   a198=(a198+a200);
@@ -6483,8 +6537,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a068*a203);
   a205=(a205-a206);
   a205=(a205-a200);
-  a206=arg[4]? arg[4][2] : 0;
-  a207=arg[3]? arg[3][2] : 0;
+  a206=hg_arg4[2];
+  a207=hg_arg3[2];
   a208=(a155*a181);
   a209=(a155*a184);
   a208=(a208+a209);
@@ -6497,7 +6551,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a207-a208);
   a207=(a179*a207);
   a206=(a206+a207);
-  a207=arg[2]? arg[2][2] : 0;
+  a207=hg_arg2[2];
   a209=atan2(a126,a127);
   a207=(a207-a209);
   a210=sin(a207);
@@ -6546,8 +6600,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a068*a212);
   a215=(a215-a216);
   a215=(a215-a207);
-  a216=arg[4]? arg[4][3] : 0;
-  a217=arg[3]? arg[3][3] : 0;
+  a216=hg_arg4[3];
+  a217=hg_arg3[3];
   a218=(a117*a181);
   a219=(a117*a184);
   a218=(a218+a219);
@@ -6560,7 +6614,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217-a218);
   a217=(a179*a217);
   a216=(a216+a217);
-  a217=arg[2]? arg[2][3] : 0;
+  a217=hg_arg2[3];
   a217=(a217-a130);
   a219=sin(a217);
   a217=cos(a217);
@@ -6605,8 +6659,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a225=(a068*a220);
   a224=(a224-a225);
   a224=(a224+a215);
-  a225=arg[4]? arg[4][4] : 0;
-  a226=arg[3]? arg[3][4] : 0;
+  a225=hg_arg4[4];
+  a226=hg_arg3[4];
   a227=(a134*a181);
   a227=(a183+a227);
   a228=(a134*a184);
@@ -6620,7 +6674,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a226=(a226-a227);
   a179=(a179*a226);
   a225=(a225+a179);
-  a179=arg[2]? arg[2][4] : 0;
+  a179=hg_arg2[4];
   a179=(a179-a115);
   a226=sin(a179);
   a179=cos(a179);
@@ -8139,18 +8193,18 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a000+a121);
   a224=(a224+a000);
   a000=9.4072086838359703e-01;
-  a121=arg[5]? arg[5][0] : 0;
-  a211=arg[10]? arg[10][0] : 0;
-  a198=arg[7]? arg[7][0] : 0;
-  a075=arg[11]? arg[11][0] : 0;
+  a121=hg_arg5[0];
+  a211=hg_arg10[0];
+  a198=hg_arg7[0];
+  a075=hg_arg11[0];
   a089=-2.8221626051507898e-01;
-  a077=arg[6]? arg[6][0] : 0;
+  a077=hg_arg6[0];
   a077=(a089*a077);
-  a125=arg[6]? arg[6][1] : 0;
+  a125=hg_arg6[1];
   a125=(a000*a125);
   a077=(a077+a125);
   a125=-1.8814417367671901e-01;
-  a166=arg[6]? arg[6][2] : 0;
+  a166=hg_arg6[2];
   a166=(a125*a166);
   a077=(a077+a166);
   a166=9.9999999999999956e-01;
@@ -8167,7 +8221,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a092*a089);
   a211=(a211-a075);
   a224=(a224+a211);
-  if (res[0]!=0) res[0][0]=a224;
+  if (hg_res0) hg_res0[0]=a224;
   a211=(a228*a171);
   a029=(a025*a029);
   a029=(a029*a025);
@@ -8254,7 +8308,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144*a125);
   a081=(a081-a144);
   a211=(a211+a081);
-  if (res[0]!=0) res[0][1]=a211;
+  if (hg_res0) hg_res0[1]=a211;
   a081=(a179*a171);
   a144=(a045*a230);
   a081=(a081+a144);
@@ -8281,7 +8335,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a146*a125);
   a097=(a097-a146);
   a081=(a081+a097);
-  if (res[0]!=0) res[0][2]=a081;
+  if (hg_res0) hg_res0[2]=a081;
   a097=(a050*a171);
   a146=(a019*a230);
   a097=(a097+a146);
@@ -8308,7 +8362,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147*a125);
   a099=(a099-a147);
   a097=(a097+a099);
-  if (res[0]!=0) res[0][3]=a097;
+  if (hg_res0) hg_res0[3]=a097;
   a099=(a031*a171);
   a147=(a028*a230);
   a099=(a099+a147);
@@ -8335,7 +8389,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a142=(a142*a125);
   a101=(a101+a142);
   a099=(a099+a101);
-  if (res[0]!=0) res[0][4]=a099;
+  if (hg_res0) hg_res0[4]=a099;
   a171=(a244*a171);
   a230=(a016*a230);
   a171=(a171+a230);
@@ -8362,13 +8416,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145*a125);
   a103=(a103-a145);
   a171=(a171+a103);
-  if (res[0]!=0) res[0][5]=a171;
-  if (res[1]!=0) res[1][0]=a224;
-  if (res[1]!=0) res[1][1]=a211;
-  if (res[1]!=0) res[1][2]=a081;
-  if (res[1]!=0) res[1][3]=a097;
-  if (res[1]!=0) res[1][4]=a099;
-  if (res[1]!=0) res[1][5]=a171;
+  if (hg_res0) hg_res0[5]=a171;
+  if (hg_res1) hg_res1[0]=a224;
+  if (hg_res1) hg_res1[1]=a211;
+  if (hg_res1) hg_res1[2]=a081;
+  if (hg_res1) hg_res1[3]=a097;
+  if (hg_res1) hg_res1[4]=a099;
+  if (hg_res1) hg_res1[5]=a171;
   a171=(a007*a212);
   a099=(a006*a090);
   a171=(a171-a099);
@@ -8474,7 +8528,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a053*a183);
   a014=(a014+a053);
   a014=(-a014);
-  if (res[2]!=0) res[2][0]=a014;
+  if (hg_res2) hg_res2[0]=a014;
   a026=(a026*a061);
   a025=(a025*a044);
   a026=(a026-a025);
@@ -8490,41 +8544,41 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=7.9317791664200868e+01;
   a007=(a007*a181);
   a020=(a020-a007);
-  if (res[2]!=0) res[2][1]=a020;
+  if (hg_res2) hg_res2[1]=a020;
   a020=1.6736345220999361e+01;
   a020=(a020*a184);
   a055=(a055-a020);
-  if (res[2]!=0) res[2][2]=a055;
+  if (hg_res2) hg_res2[2]=a055;
   a055=4.8233061875030003e+00;
   a055=(a055*a185);
   a026=(a026-a055);
-  if (res[2]!=0) res[2][3]=a026;
+  if (hg_res2) hg_res2[3]=a026;
   a026=5.0648400000000002e+00;
   a026=(a026*a186);
   a026=(-a026);
-  if (res[2]!=0) res[2][4]=a026;
+  if (hg_res2) hg_res2[4]=a026;
   a026=3.4272946290799999e-01;
   a026=(a026*a187);
   a026=(-a026);
-  if (res[2]!=0) res[2][5]=a026;
-  if (res[3]!=0) res[3][0]=a068;
-  if (res[3]!=0) res[3][1]=a076;
-  if (res[3]!=0) res[3][2]=a209;
-  if (res[3]!=0) res[3][3]=a130;
-  if (res[3]!=0) res[3][4]=a115;
-  if (res[4]!=0) res[4][0]=a182;
-  if (res[4]!=0) res[4][1]=a188;
-  if (res[4]!=0) res[4][2]=a208;
-  if (res[4]!=0) res[4][3]=a218;
-  if (res[4]!=0) res[4][4]=a227;
-  if (res[5]!=0) res[5][0]=a077;
-  if (res[6]!=0) res[6][0]=a189;
-  if (res[6]!=0) res[6][1]=a199;
-  if (res[6]!=0) res[6][2]=a210;
-  if (res[6]!=0) res[6][3]=a219;
-  if (res[6]!=0) res[6][4]=a226;
-  if (res[7]!=0) res[7][0]=a166;
-  if (res[8]!=0) res[8][0]=a198;
+  if (hg_res2) hg_res2[5]=a026;
+  if (hg_res3) hg_res3[0]=a068;
+  if (hg_res3) hg_res3[1]=a076;
+  if (hg_res3) hg_res3[2]=a209;
+  if (hg_res3) hg_res3[3]=a130;
+  if (hg_res3) hg_res3[4]=a115;
+  if (hg_res4) hg_res4[0]=a182;
+  if (hg_res4) hg_res4[1]=a188;
+  if (hg_res4) hg_res4[2]=a208;
+  if (hg_res4) hg_res4[3]=a218;
+  if (hg_res4) hg_res4[4]=a227;
+  if (hg_res5) hg_res5[0]=a077;
+  if (hg_res6) hg_res6[0]=a189;
+  if (hg_res6) hg_res6[1]=a199;
+  if (hg_res6) hg_res6[2]=a210;
+  if (hg_res6) hg_res6[3]=a219;
+  if (hg_res6) hg_res6[4]=a226;
+  if (hg_res7) hg_res7[0]=a166;
+  if (hg_res8) hg_res8[0]=a198;
   a069=(a069*a068);
   a191=(a191*a076);
   a069=(a069+a191);
@@ -8532,7 +8586,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069+a191);
   a092=(a092-a069);
   a092=casadi_fabs(a092);
-  if (res[9]!=0) res[9][0]=a092;
+  if (hg_res9) hg_res9[0]=a092;
   a092=casadi_fabs(a104);
   a108=casadi_fabs(a108);
   a092=casadi_fmax(a092,a108);
@@ -8565,7 +8619,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=9.1743119266055040e-01;
   a104=casadi_fmin(a104,a173);
   a104=casadi_fmin(a104,a172);
-  if (res[10]!=0) res[10][0]=a104;
+  if (hg_res10) hg_res10[0]=a104;
   return 0;
 }
 
@@ -8685,19 +8739,22 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_cole_control_work_bytes(casadi_int *sz_arg,
 
 /* ur5_figure8_cole_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -8722,11 +8779,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -8830,11 +8887,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -8849,30 +8906,30 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -8952,6 +9009,30 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_cole_control_safe_work_bytes(casadi_int *sz
 
 /* ur5_figure8_tick_001:(q[6],q_dot[6],u_d[5],u_dot_d[5],u_ddot_d[5],lambda_d,f_meas[6],z,k_p,k_v,k_f,dt)->(tau[6],tau_unsaturated[6],tau_safe[6],u[5],u_dot[5],lambda,e_r[5],e_f,z_next,residual,pivot_ratio,X[6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
+  casadi_real* hg_res11 = res[11];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -8976,23 +9057,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a240, a241, a242, a243, a244, a245;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -9008,7 +9089,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a023=(a001*a009);
   a024=(a010+a023);
-  a025=arg[0]? arg[0][4] : 0;
+  a025=hg_arg0[4];
   a026=cos(a025);
   a027=(a018*a015);
   a028=(a027*a014);
@@ -9151,7 +9232,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=-2.4534188239275001e-01;
   a039=(a039-a040);
   a000=(a000+a039);
-  a039=arg[0]? arg[0][0] : 0;
+  a039=hg_arg0[0];
   a040=cos(a039);
   a042=(a042+a003);
   a035=(a040*a042);
@@ -9710,24 +9791,24 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a178=(a092*a177);
   a171=(a171-a178);
   a171=(a171-a168);
-  a178=arg[4]? arg[4][0] : 0;
-  a179=arg[9]? arg[9][0] : 0;
-  a180=arg[3]? arg[3][0] : 0;
-  a181=arg[1]? arg[1][1] : 0;
+  a178=hg_arg4[0];
+  a179=hg_arg9[0];
+  a180=hg_arg3[0];
+  a181=hg_arg1[1];
   a182=(a081*a181);
-  a183=arg[1]? arg[1][0] : 0;
+  a183=hg_arg1[0];
   a184=(a092*a183);
   a182=(a182-a184);
-  a184=arg[1]? arg[1][2] : 0;
+  a184=hg_arg1[2];
   a185=(a097*a184);
   a182=(a182+a185);
-  a185=arg[1]? arg[1][3] : 0;
+  a185=hg_arg1[3];
   a186=(a099*a185);
   a182=(a182+a186);
-  a186=arg[1]? arg[1][4] : 0;
+  a186=hg_arg1[4];
   a187=(a101*a186);
   a182=(a182+a187);
-  a187=arg[1]? arg[1][5] : 0;
+  a187=hg_arg1[5];
   a188=(a103*a187);
   a182=(a182+a188);
   a188=(a068*a183);
@@ -9769,8 +9850,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a180=(a180-a182);
   a180=(a179*a180);
   a178=(a178+a180);
-  a180=arg[8]? arg[8][0] : 0;
-  a189=arg[2]? arg[2][0] : 0;
+  a180=hg_arg8[0];
+  a189=hg_arg2[0];
   a189=(a189-a068);
   a190=(a180*a189);
   a178=(a178+a190);
@@ -9836,12 +9917,12 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a198=(a068*a190);
   a197=(a197+a198);
   a197=(a197-a193);
-  a198=arg[4]? arg[4][1] : 0;
-  a199=arg[3]? arg[3][1] : 0;
+  a198=hg_arg4[1];
+  a199=hg_arg3[1];
   a199=(a199-a188);
   a199=(a179*a199);
   a198=(a198+a199);
-  a199=arg[2]? arg[2][1] : 0;
+  a199=hg_arg2[1];
   a199=(a199-a076);
   a200=(a180*a199);
   a198=(a198+a200);
@@ -9891,8 +9972,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a068*a203);
   a205=(a205-a206);
   a205=(a205-a200);
-  a206=arg[4]? arg[4][2] : 0;
-  a207=arg[3]? arg[3][2] : 0;
+  a206=hg_arg4[2];
+  a207=hg_arg3[2];
   a208=(a155*a181);
   a209=(a155*a184);
   a208=(a208+a209);
@@ -9905,7 +9986,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a207-a208);
   a207=(a179*a207);
   a206=(a206+a207);
-  a207=arg[2]? arg[2][2] : 0;
+  a207=hg_arg2[2];
   a209=atan2(a126,a127);
   a207=(a207-a209);
   a210=sin(a207);
@@ -9954,8 +10035,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a068*a212);
   a215=(a215-a216);
   a215=(a215-a207);
-  a216=arg[4]? arg[4][3] : 0;
-  a217=arg[3]? arg[3][3] : 0;
+  a216=hg_arg4[3];
+  a217=hg_arg3[3];
   a218=(a117*a181);
   a219=(a117*a184);
   a218=(a218+a219);
@@ -9968,7 +10049,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217-a218);
   a217=(a179*a217);
   a216=(a216+a217);
-  a217=arg[2]? arg[2][3] : 0;
+  a217=hg_arg2[3];
   a217=(a217-a130);
   a219=sin(a217);
   a217=cos(a217);
@@ -10013,8 +10094,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a225=(a068*a220);
   a224=(a224-a225);
   a224=(a224+a215);
-  a225=arg[4]? arg[4][4] : 0;
-  a226=arg[3]? arg[3][4] : 0;
+  a225=hg_arg4[4];
+  a226=hg_arg3[4];
   a227=(a134*a181);
   a227=(a183+a227);
   a228=(a134*a184);
@@ -10028,7 +10109,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a226=(a226-a227);
   a179=(a179*a226);
   a225=(a225+a179);
-  a179=arg[2]? arg[2][4] : 0;
+  a179=hg_arg2[4];
   a179=(a179-a115);
   a226=sin(a179);
   a179=cos(a179);
@@ -11547,18 +11628,18 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a000+a121);
   a224=(a224+a000);
   a000=9.4072086838359703e-01;
-  a121=arg[5]? arg[5][0] : 0;
-  a211=arg[10]? arg[10][0] : 0;
-  a198=arg[7]? arg[7][0] : 0;
-  a075=arg[11]? arg[11][0] : 0;
+  a121=hg_arg5[0];
+  a211=hg_arg10[0];
+  a198=hg_arg7[0];
+  a075=hg_arg11[0];
   a089=-2.8221626051507898e-01;
-  a077=arg[6]? arg[6][0] : 0;
+  a077=hg_arg6[0];
   a077=(a089*a077);
-  a125=arg[6]? arg[6][1] : 0;
+  a125=hg_arg6[1];
   a125=(a000*a125);
   a077=(a077+a125);
   a125=-1.8814417367671901e-01;
-  a166=arg[6]? arg[6][2] : 0;
+  a166=hg_arg6[2];
   a166=(a125*a166);
   a077=(a077+a166);
   a166=9.9999999999999956e-01;
@@ -11575,7 +11656,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a092*a089);
   a211=(a211-a075);
   a224=(a224+a211);
-  if (res[0]!=0) res[0][0]=a224;
+  if (hg_res0) hg_res0[0]=a224;
   a211=(a228*a171);
   a029=(a025*a029);
   a029=(a029*a025);
@@ -11662,7 +11743,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a144=(a144*a125);
   a081=(a081-a144);
   a211=(a211+a081);
-  if (res[0]!=0) res[0][1]=a211;
+  if (hg_res0) hg_res0[1]=a211;
   a081=(a179*a171);
   a144=(a045*a230);
   a081=(a081+a144);
@@ -11689,7 +11770,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a146=(a146*a125);
   a097=(a097-a146);
   a081=(a081+a097);
-  if (res[0]!=0) res[0][2]=a081;
+  if (hg_res0) hg_res0[2]=a081;
   a097=(a050*a171);
   a146=(a019*a230);
   a097=(a097+a146);
@@ -11716,7 +11797,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a147=(a147*a125);
   a099=(a099-a147);
   a097=(a097+a099);
-  if (res[0]!=0) res[0][3]=a097;
+  if (hg_res0) hg_res0[3]=a097;
   a099=(a031*a171);
   a147=(a028*a230);
   a099=(a099+a147);
@@ -11743,7 +11824,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a142=(a142*a125);
   a101=(a101+a142);
   a099=(a099+a101);
-  if (res[0]!=0) res[0][4]=a099;
+  if (hg_res0) hg_res0[4]=a099;
   a171=(a244*a171);
   a230=(a016*a230);
   a171=(a171+a230);
@@ -11770,13 +11851,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145*a125);
   a103=(a103-a145);
   a171=(a171+a103);
-  if (res[0]!=0) res[0][5]=a171;
-  if (res[1]!=0) res[1][0]=a224;
-  if (res[1]!=0) res[1][1]=a211;
-  if (res[1]!=0) res[1][2]=a081;
-  if (res[1]!=0) res[1][3]=a097;
-  if (res[1]!=0) res[1][4]=a099;
-  if (res[1]!=0) res[1][5]=a171;
+  if (hg_res0) hg_res0[5]=a171;
+  if (hg_res1) hg_res1[0]=a224;
+  if (hg_res1) hg_res1[1]=a211;
+  if (hg_res1) hg_res1[2]=a081;
+  if (hg_res1) hg_res1[3]=a097;
+  if (hg_res1) hg_res1[4]=a099;
+  if (hg_res1) hg_res1[5]=a171;
   a171=(a007*a212);
   a099=(a006*a090);
   a171=(a171-a099);
@@ -11882,7 +11963,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a053*a183);
   a014=(a014+a053);
   a014=(-a014);
-  if (res[2]!=0) res[2][0]=a014;
+  if (hg_res2) hg_res2[0]=a014;
   a026=(a026*a061);
   a025=(a025*a044);
   a026=(a026-a025);
@@ -11898,41 +11979,41 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=7.9317791664200868e+01;
   a007=(a007*a181);
   a020=(a020-a007);
-  if (res[2]!=0) res[2][1]=a020;
+  if (hg_res2) hg_res2[1]=a020;
   a020=1.6736345220999361e+01;
   a020=(a020*a184);
   a055=(a055-a020);
-  if (res[2]!=0) res[2][2]=a055;
+  if (hg_res2) hg_res2[2]=a055;
   a055=4.8233061875030003e+00;
   a055=(a055*a185);
   a026=(a026-a055);
-  if (res[2]!=0) res[2][3]=a026;
+  if (hg_res2) hg_res2[3]=a026;
   a026=5.0648400000000002e+00;
   a026=(a026*a186);
   a026=(-a026);
-  if (res[2]!=0) res[2][4]=a026;
+  if (hg_res2) hg_res2[4]=a026;
   a026=3.4272946290799999e-01;
   a026=(a026*a187);
   a026=(-a026);
-  if (res[2]!=0) res[2][5]=a026;
-  if (res[3]!=0) res[3][0]=a068;
-  if (res[3]!=0) res[3][1]=a076;
-  if (res[3]!=0) res[3][2]=a209;
-  if (res[3]!=0) res[3][3]=a130;
-  if (res[3]!=0) res[3][4]=a115;
-  if (res[4]!=0) res[4][0]=a182;
-  if (res[4]!=0) res[4][1]=a188;
-  if (res[4]!=0) res[4][2]=a208;
-  if (res[4]!=0) res[4][3]=a218;
-  if (res[4]!=0) res[4][4]=a227;
-  if (res[5]!=0) res[5][0]=a077;
-  if (res[6]!=0) res[6][0]=a189;
-  if (res[6]!=0) res[6][1]=a199;
-  if (res[6]!=0) res[6][2]=a210;
-  if (res[6]!=0) res[6][3]=a219;
-  if (res[6]!=0) res[6][4]=a226;
-  if (res[7]!=0) res[7][0]=a166;
-  if (res[8]!=0) res[8][0]=a198;
+  if (hg_res2) hg_res2[5]=a026;
+  if (hg_res3) hg_res3[0]=a068;
+  if (hg_res3) hg_res3[1]=a076;
+  if (hg_res3) hg_res3[2]=a209;
+  if (hg_res3) hg_res3[3]=a130;
+  if (hg_res3) hg_res3[4]=a115;
+  if (hg_res4) hg_res4[0]=a182;
+  if (hg_res4) hg_res4[1]=a188;
+  if (hg_res4) hg_res4[2]=a208;
+  if (hg_res4) hg_res4[3]=a218;
+  if (hg_res4) hg_res4[4]=a227;
+  if (hg_res5) hg_res5[0]=a077;
+  if (hg_res6) hg_res6[0]=a189;
+  if (hg_res6) hg_res6[1]=a199;
+  if (hg_res6) hg_res6[2]=a210;
+  if (hg_res6) hg_res6[3]=a219;
+  if (hg_res6) hg_res6[4]=a226;
+  if (hg_res7) hg_res7[0]=a166;
+  if (hg_res8) hg_res8[0]=a198;
   a069=(a069*a068);
   a191=(a191*a076);
   a069=(a069+a191);
@@ -11940,7 +12021,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069+a191);
   a069=(a092-a069);
   a069=casadi_fabs(a069);
-  if (res[9]!=0) res[9][0]=a069;
+  if (hg_res9) hg_res9[0]=a069;
   a069=casadi_fabs(a104);
   a108=casadi_fabs(a108);
   a069=casadi_fmax(a069,a108);
@@ -11973,13 +12054,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=9.1743119266055040e-01;
   a104=casadi_fmin(a104,a173);
   a104=casadi_fmin(a104,a172);
-  if (res[10]!=0) res[10][0]=a104;
-  if (res[11]!=0) res[11][0]=a068;
-  if (res[11]!=0) res[11][1]=a092;
-  if (res[11]!=0) res[11][2]=a076;
-  if (res[11]!=0) res[11][3]=a209;
-  if (res[11]!=0) res[11][4]=a130;
-  if (res[11]!=0) res[11][5]=a115;
+  if (hg_res10) hg_res10[0]=a104;
+  if (hg_res11) hg_res11[0]=a068;
+  if (hg_res11) hg_res11[1]=a092;
+  if (hg_res11) hg_res11[2]=a076;
+  if (hg_res11) hg_res11[3]=a209;
+  if (hg_res11) hg_res11[4]=a130;
+  if (hg_res11) hg_res11[5]=a115;
   return 0;
 }
 
@@ -12101,19 +12182,22 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_tick_001_work_bytes(casadi_int *sz_arg, cas
 
 /* ur5_figure8_tick_001_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -12138,11 +12222,11 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -12246,11 +12330,11 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -12265,30 +12349,30 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -12373,6 +12457,9 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_tick_001_safe_work_bytes(casadi_int *sz_arg
 
 #include "ur5_figure8.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -12419,22 +12506,67 @@ CASADI_SYMBOL_EXPORT int ur5_figure8_tick_001_safe_work_bytes(casadi_int *sz_arg
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_figure8_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_figure8_bits;
+#else
+typedef uint64_t ur5_figure8_bits;
+#endif
+typedef char ur5_figure8_bits_match[sizeof(ur5_figure8_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_figure8_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_FIGURE8_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_figure8_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_FIGURE8_TINY_INPUT;
-  return any;
+/* One entry of ur5_figure8_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_figure8_scan1(const unsigned char* b, ur5_figure8_bits* hi, ur5_figure8_bits* lo) {
+  ur5_figure8_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_figure8_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_figure8_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_figure8_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_FIGURE8_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_FIGURE8_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_figure8_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_FIGURE8_TINY_INPUT;
+  ur5_figure8_bits m_inf, m_tiny, hi = 0, lo = (ur5_figure8_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_figure8_bits)(m_inf << 1);
+  m_tiny = (ur5_figure8_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_figure8_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_figure8_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_figure8_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_figure8_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_figure8_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_figure8_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_FIGURE8_TINY_INPUT in magnitude set to 0. */
@@ -12529,11 +12661,17 @@ static void ur5_figure8_dynamics_zero(ur5_figure8_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_figure8_dynamics_in_dense[sizeof(ur5_figure8_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_figure8_dynamics_out_dense[sizeof(ur5_figure8_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_figure8_dynamics_eval(const ur5_figure8_dynamics_in* in, ur5_figure8_dynamics_out* out, ur5_figure8_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
-  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_figure8_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_figure8_flush(work->flushed.q, 6);
     ur5_figure8_flush(work->flushed.q_dot, 6);
@@ -12548,7 +12686,7 @@ int ur5_figure8_dynamics_eval(const ur5_figure8_dynamics_in* in, ur5_figure8_dyn
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_figure8_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_EVAL_FAILED; }
-  if (!ur5_figure8_finite(out->M, 36) || !ur5_figure8_finite(out->h, 6) || !ur5_figure8_finite(out->g, 6) || !ur5_figure8_finite(out->oMf, 16) || !ur5_figure8_finite(out->J, 36) || !ur5_figure8_finite(out->J_dot_q_dot, 6)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_figure8_finite(out, 106)) { ur5_figure8_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_FIGURE8_STATUS_OK;
 }
 
@@ -12588,11 +12726,17 @@ static void ur5_figure8_surface_zero(ur5_figure8_surface_out* out) {
   for (k = 0; k < 6; ++k) out->B[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_figure8_surface_in_dense[sizeof(ur5_figure8_surface_in) == 10 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_figure8_surface_out_dense[sizeof(ur5_figure8_surface_out) == 48 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_figure8_surface_eval(const ur5_figure8_surface_in* in, ur5_figure8_surface_out* out, ur5_figure8_surface_workspace* work) {
+  int scan;
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->u, 5) || !ur5_figure8_finite(in->u_dot, 5)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
-  if (ur5_figure8_tiny(in->u, 5) || ur5_figure8_tiny(in->u_dot, 5)) {  /* read as 0 */
+  scan = ur5_figure8_scan(in, 10);  /* every input, one pass */
+  if (scan < 0) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_figure8_flush(work->flushed.u, 5);
     ur5_figure8_flush(work->flushed.u_dot, 5);
@@ -12605,7 +12749,7 @@ int ur5_figure8_surface_eval(const ur5_figure8_surface_in* in, ur5_figure8_surfa
   work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (ur5_figure8_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_EVAL_FAILED; }
-  if (!ur5_figure8_finite(out->phi, 6) || !ur5_figure8_finite(out->J_r, 30) || !ur5_figure8_finite(out->J_r_dot_u_dot, 6) || !ur5_figure8_finite(out->B, 6)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_figure8_finite(out, 48)) { ur5_figure8_surface_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_FIGURE8_STATUS_OK;
 }
 
@@ -12646,12 +12790,18 @@ static void ur5_figure8_surface_coordinates_zero(ur5_figure8_surface_coordinates
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_figure8_surface_coordinates_in_dense[sizeof(ur5_figure8_surface_coordinates_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_figure8_surface_coordinates_out_dense[sizeof(ur5_figure8_surface_coordinates_out) == 18 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_figure8_surface_coordinates_eval(const ur5_figure8_surface_coordinates_in* in, ur5_figure8_surface_coordinates_out* out, ur5_figure8_surface_coordinates_workspace* work) {
+  int scan;
   int status = UR5_FIGURE8_STATUS_OK;
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
-  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_figure8_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_figure8_flush(work->flushed.q, 6);
     ur5_figure8_flush(work->flushed.q_dot, 6);
@@ -12666,7 +12816,7 @@ int ur5_figure8_surface_coordinates_eval(const ur5_figure8_surface_coordinates_i
   work->res[4] = out->pivot_ratio;
   if (ur5_figure8_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_figure8_finite(out->u, 5) || !ur5_figure8_finite(out->u_dot, 5) || !ur5_figure8_finite(out->X, 6) || !ur5_figure8_finite(out->residual, 1) || !ur5_figure8_finite(out->pivot_ratio, 1)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_figure8_finite(out, 18)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_FIGURE8_STATUS_OFF_MODEL) status = UR5_FIGURE8_STATUS_OFF_MODEL;
@@ -12710,12 +12860,18 @@ static void ur5_figure8_surface_dynamics_zero(ur5_figure8_surface_dynamics_out* 
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_figure8_surface_dynamics_in_dense[sizeof(ur5_figure8_surface_dynamics_in) == 28 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_figure8_surface_dynamics_out_dense[sizeof(ur5_figure8_surface_dynamics_out) == 43 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_figure8_surface_dynamics_eval(const ur5_figure8_surface_dynamics_in* in, ur5_figure8_surface_dynamics_out* out, ur5_figure8_surface_dynamics_workspace* work) {
+  int scan;
   int status = UR5_FIGURE8_STATUS_OK;
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u, 5) || !ur5_figure8_finite(in->u_dot, 5) || !ur5_figure8_finite(in->tau, 6)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
-  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6) || ur5_figure8_tiny(in->u, 5) || ur5_figure8_tiny(in->u_dot, 5) || ur5_figure8_tiny(in->tau, 6)) {  /* read as 0 */
+  scan = ur5_figure8_scan(in, 28);  /* every input, one pass */
+  if (scan < 0) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_figure8_flush(work->flushed.q, 6);
     ur5_figure8_flush(work->flushed.q_dot, 6);
@@ -12736,7 +12892,7 @@ int ur5_figure8_surface_dynamics_eval(const ur5_figure8_surface_dynamics_in* in,
   work->res[4] = out->pivot_ratio;
   if (ur5_figure8_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_figure8_finite(out->H, 30) || !ur5_figure8_finite(out->N_cal, 6) || !ur5_figure8_finite(out->u_ddot, 5) || !ur5_figure8_finite(out->lambda, 1) || !ur5_figure8_finite(out->pivot_ratio, 1)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_figure8_finite(out, 43)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   return status;
@@ -12814,12 +12970,18 @@ static int ur5_figure8_cole_control_refuse(const ur5_figure8_cole_control_in* in
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_figure8_cole_control_in_dense[sizeof(ur5_figure8_cole_control_in) == 39 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_figure8_cole_control_out_dense[sizeof(ur5_figure8_cole_control_out) == 38 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_figure8_cole_control_out* out, ur5_figure8_cole_control_workspace* work) {
+  int scan;
   int status = UR5_FIGURE8_STATUS_OK;
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_cole_control_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u_d, 5) || !ur5_figure8_finite(in->u_dot_d, 5) || !ur5_figure8_finite(in->u_ddot_d, 5) || !ur5_figure8_finite(in->lambda_d, 1) || !ur5_figure8_finite(in->f_meas, 6) || !ur5_figure8_finite(in->z, 1) || !ur5_figure8_finite(in->k_p, 1) || !ur5_figure8_finite(in->k_v, 1) || !ur5_figure8_finite(in->k_f, 1) || !ur5_figure8_finite(in->dt, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_INPUT);
-  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6) || ur5_figure8_tiny(in->u_d, 5) || ur5_figure8_tiny(in->u_dot_d, 5) || ur5_figure8_tiny(in->u_ddot_d, 5) || ur5_figure8_tiny(in->lambda_d, 1) || ur5_figure8_tiny(in->f_meas, 6) || ur5_figure8_tiny(in->z, 1) || ur5_figure8_tiny(in->k_p, 1) || ur5_figure8_tiny(in->k_v, 1) || ur5_figure8_tiny(in->k_f, 1) || ur5_figure8_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = ur5_figure8_scan(in, 39);  /* every input, one pass */
+  if (scan < 0) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_figure8_flush(work->flushed.q, 6);
     ur5_figure8_flush(work->flushed.q_dot, 6);
@@ -12865,7 +13027,7 @@ int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_fig
   work->res[10] = out->pivot_ratio;
   if (ur5_figure8_cole_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_figure8_finite(out->tau, 6) || !ur5_figure8_finite(out->tau_unsaturated, 6) || !ur5_figure8_finite(out->tau_safe, 6) || !ur5_figure8_finite(out->u, 5) || !ur5_figure8_finite(out->u_dot, 5) || !ur5_figure8_finite(out->lambda, 1) || !ur5_figure8_finite(out->e_r, 5) || !ur5_figure8_finite(out->e_f, 1) || !ur5_figure8_finite(out->z_next, 1) || !ur5_figure8_finite(out->residual, 1) || !ur5_figure8_finite(out->pivot_ratio, 1)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_figure8_finite(out, 38)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_FIGURE8_STATUS_OFF_MODEL) status = UR5_FIGURE8_STATUS_OFF_MODEL;
@@ -12958,12 +13120,18 @@ static int ur5_figure8_tick_001_refuse(const ur5_figure8_tick_001_in* in, ur5_fi
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_figure8_tick_001_in_dense[sizeof(ur5_figure8_tick_001_in) == 39 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_figure8_tick_001_out_dense[sizeof(ur5_figure8_tick_001_out) == 44 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_figure8_tick_001_eval(const ur5_figure8_tick_001_in* in, ur5_figure8_tick_001_out* out, ur5_figure8_tick_001_workspace* work) {
+  int scan;
   int status = UR5_FIGURE8_STATUS_OK;
   if (!out) return UR5_FIGURE8_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_figure8_tick_001_zero(out); return UR5_FIGURE8_STATUS_NULL_POINTER; }
-  if (!ur5_figure8_finite(in->q, 6) || !ur5_figure8_finite(in->q_dot, 6) || !ur5_figure8_finite(in->u_d, 5) || !ur5_figure8_finite(in->u_dot_d, 5) || !ur5_figure8_finite(in->u_ddot_d, 5) || !ur5_figure8_finite(in->lambda_d, 1) || !ur5_figure8_finite(in->f_meas, 6) || !ur5_figure8_finite(in->z, 1) || !ur5_figure8_finite(in->k_p, 1) || !ur5_figure8_finite(in->k_v, 1) || !ur5_figure8_finite(in->k_f, 1) || !ur5_figure8_finite(in->dt, 1)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_INPUT);
-  if (ur5_figure8_tiny(in->q, 6) || ur5_figure8_tiny(in->q_dot, 6) || ur5_figure8_tiny(in->u_d, 5) || ur5_figure8_tiny(in->u_dot_d, 5) || ur5_figure8_tiny(in->u_ddot_d, 5) || ur5_figure8_tiny(in->lambda_d, 1) || ur5_figure8_tiny(in->f_meas, 6) || ur5_figure8_tiny(in->z, 1) || ur5_figure8_tiny(in->k_p, 1) || ur5_figure8_tiny(in->k_v, 1) || ur5_figure8_tiny(in->k_f, 1) || ur5_figure8_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = ur5_figure8_scan(in, 39);  /* every input, one pass */
+  if (scan < 0) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_figure8_flush(work->flushed.q, 6);
     ur5_figure8_flush(work->flushed.q_dot, 6);
@@ -13010,7 +13178,7 @@ int ur5_figure8_tick_001_eval(const ur5_figure8_tick_001_in* in, ur5_figure8_tic
   work->res[11] = out->X;
   if (ur5_figure8_tick_001(work->arg, work->res, work->iw, work->w, 0)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_figure8_finite(out->tau, 6) || !ur5_figure8_finite(out->tau_unsaturated, 6) || !ur5_figure8_finite(out->tau_safe, 6) || !ur5_figure8_finite(out->u, 5) || !ur5_figure8_finite(out->u_dot, 5) || !ur5_figure8_finite(out->lambda, 1) || !ur5_figure8_finite(out->e_r, 5) || !ur5_figure8_finite(out->e_f, 1) || !ur5_figure8_finite(out->z_next, 1) || !ur5_figure8_finite(out->residual, 1) || !ur5_figure8_finite(out->pivot_ratio, 1) || !ur5_figure8_finite(out->X, 6)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_figure8_finite(out, 44)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_FIGURE8_STATUS_OFF_MODEL) status = UR5_FIGURE8_STATUS_OFF_MODEL;

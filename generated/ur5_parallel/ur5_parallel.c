@@ -176,7 +176,18 @@ static const casadi_int casadi_s12[3] = {15, 1, 1};
 static const casadi_int casadi_s13[3] = {9, 1, 1};
 
 /* ur5_parallel_dynamics:(q[3],q_dot[3])->(M[3x3],h[3],g[3],oMf[4x4],J[6x3],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[900] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -186,14 +197,14 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63;
   a00=6.6600000000000001e-03;
   a01=4.8966386501092529e-12;
-  a02=arg[0]? arg[0][1] : 0;
+  a02=hg_arg0[1];
   a03=cos(a02);
   a04=(a01*a03);
   a02=sin(a02);
   a04=(a04-a02);
   a05=1.5107400000000000e-02;
   a06=2.5742858747515007e-01;
-  a07=arg[0]? arg[0][2] : 0;
+  a07=hg_arg0[2];
   a08=cos(a07);
   a09=(a06*a08);
   a10=-6.9760623026164431e-03;
@@ -266,7 +277,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=-2.4534188239275001e-01;
   a12=(a12-a15);
   a00=(a00+a12);
-  if (res[0]!=0) res[0][0]=a00;
+  if (hg_res0) hg_res0[0]=a00;
   a00=-5.1322656825008084e-02;
   a12=(a00*a08);
   a15=-1.6539803549999999e-03;
@@ -299,7 +310,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24-a20);
   a24=(a27*a24);
   a18=(a18-a24);
-  if (res[0]!=0) res[0][1]=a18;
+  if (hg_res0) hg_res0[1]=a18;
   a24=-1.7784734999999999e-02;
   a20=(a24*a07);
   a23=(a23+a20);
@@ -317,23 +328,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a26=(a26+a24);
   a26=(a27*a26);
   a12=(a12-a26);
-  if (res[0]!=0) res[0][2]=a12;
-  if (res[0]!=0) res[0][3]=a18;
+  if (hg_res0) hg_res0[2]=a12;
+  if (hg_res0) hg_res0[3]=a18;
   a18=8.3681726104996801e-01;
   a11=(a11-a25);
   a11=(a18-a11);
   a25=-8.8522506249999988e-01;
   a11=(a11-a25);
   a11=(a17+a11);
-  if (res[0]!=0) res[0][4]=a11;
+  if (hg_res0) hg_res0[4]=a11;
   a23=(a09*a23);
   a23=(a18+a23);
-  if (res[0]!=0) res[0][5]=a23;
-  if (res[0]!=0) res[0][6]=a12;
-  if (res[0]!=0) res[0][7]=a23;
-  if (res[0]!=0) res[0][8]=a18;
-  a23=arg[1]? arg[1][1] : 0;
-  a12=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[5]=a23;
+  if (hg_res0) hg_res0[6]=a12;
+  if (hg_res0) hg_res0[7]=a23;
+  if (hg_res0) hg_res0[8]=a18;
+  a23=hg_arg1[1];
+  a12=hg_arg1[0];
   a11=(a16*a12);
   a25=(a17*a11);
   a26=(a23*a25);
@@ -379,7 +390,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a48=(a22+a48);
   a49=(a08*a48);
   a47=(a47+a49);
-  a49=arg[1]? arg[1][2] : 0;
+  a49=hg_arg1[2];
   a50=(a47*a49);
   a41=(a41+a50);
   a51=(a34*a41);
@@ -557,7 +568,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a45=(a45+a43);
   a45=(a27*a45);
   a26=(a26-a45);
-  if (res[1]!=0) res[1][0]=a26;
+  if (hg_res1) hg_res1[0]=a26;
   a28=(a28*a38);
   a11=(a11*a05);
   a12=(a12*a25);
@@ -585,8 +596,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a58=(a09*a58);
   a58=(a41+a58);
   a28=(a28+a58);
-  if (res[1]!=0) res[1][1]=a28;
-  if (res[1]!=0) res[1][2]=a41;
+  if (hg_res1) hg_res1[1]=a28;
+  if (hg_res1) hg_res1[2]=a41;
   a41=(a08*a37);
   a28=(a07*a36);
   a41=(a41+a28);
@@ -626,7 +637,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a37+a34);
   a37=(a27*a37);
   a58=(a58-a37);
-  if (res[2]!=0) res[2][0]=a58;
+  if (hg_res2) hg_res2[0]=a58;
   a60=(a09*a60);
   a21=(a21*a41);
   a19=(a19*a36);
@@ -635,10 +646,10 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=2.3053892400000006e+01;
   a19=(a19*a16);
   a60=(a60-a19);
-  if (res[2]!=0) res[2][1]=a60;
+  if (hg_res2) hg_res2[1]=a60;
   a21=(-a21);
-  if (res[2]!=0) res[2][2]=a21;
-  a21=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[2]=a21;
+  a21=hg_arg0[0];
   a60=cos(a21);
   a19=(a60*a04);
   a36=(a19*a08);
@@ -650,7 +661,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a41*a08);
   a19=(a19+a37);
   a37=(a58-a19);
-  if (res[3]!=0) res[3][0]=a37;
+  if (hg_res3) hg_res3[0]=a37;
   a21=sin(a21);
   a34=(a21*a04);
   a56=(a34*a08);
@@ -662,7 +673,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a02*a08);
   a34=(a34+a06);
   a06=(a28-a34);
-  if (res[3]!=0) res[3][1]=a06;
+  if (hg_res3) hg_res3[1]=a06;
   a57=(a16*a08);
   a31=(a04*a07);
   a57=(a57+a31);
@@ -672,31 +683,31 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a15=(a15-a16);
   a16=(a31+a15);
   a00=(-a16);
-  if (res[3]!=0) res[3][2]=a00;
+  if (hg_res3) hg_res3[2]=a00;
   a00=0.;
-  if (res[3]!=0) res[3][3]=a00;
+  if (hg_res3) hg_res3[3]=a00;
   a40=-4.8966386501092529e-12;
   a11=(a40*a19);
   a22=(a01*a21);
   a22=(a36+a22);
   a11=(a11-a22);
-  if (res[3]!=0) res[3][4]=a11;
+  if (hg_res3) hg_res3[4]=a11;
   a22=(a01*a60);
   a22=(a22-a56);
   a20=(a40*a34);
   a22=(a22+a20);
-  if (res[3]!=0) res[3][5]=a22;
+  if (hg_res3) hg_res3[5]=a22;
   a20=(a40*a15);
   a20=(a57+a20);
-  if (res[3]!=0) res[3][6]=a20;
-  if (res[3]!=0) res[3][7]=a00;
+  if (hg_res3) hg_res3[6]=a20;
+  if (hg_res3) hg_res3[7]=a00;
   a58=(a58-a21);
-  if (res[3]!=0) res[3][8]=a58;
+  if (hg_res3) hg_res3[8]=a58;
   a28=(a28+a60);
-  if (res[3]!=0) res[3][9]=a28;
+  if (hg_res3) hg_res3[9]=a28;
   a14=(-a31);
-  if (res[3]!=0) res[3][10]=a14;
-  if (res[3]!=0) res[3][11]=a00;
+  if (hg_res3) hg_res3[10]=a14;
+  if (hg_res3) hg_res3[11]=a00;
   a41=(a09*a41);
   a14=(a13*a21);
   a41=(a41-a14);
@@ -711,7 +722,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a25*a19);
   a36=(a36+a19);
   a41=(a41+a36);
-  if (res[3]!=0) res[3][12]=a41;
+  if (hg_res3) hg_res3[12]=a41;
   a27=(a27*a60);
   a13=(a13*a60);
   a02=(a09*a02);
@@ -723,7 +734,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a34=(a25*a34);
   a56=(a56+a34);
   a13=(a13+a56);
-  if (res[3]!=0) res[3][13]=a13;
+  if (hg_res3) hg_res3[13]=a13;
   a34=8.9159000000000002e-02;
   a04=(a09*a04);
   a04=(a34+a04);
@@ -731,44 +742,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a57=(a29*a57);
   a15=(a15-a57);
   a04=(a04+a15);
-  if (res[3]!=0) res[3][14]=a04;
+  if (hg_res3) hg_res3[14]=a04;
   a57=1.;
-  if (res[3]!=0) res[3][15]=a57;
+  if (hg_res3) hg_res3[15]=a57;
   a02=(-a13);
-  if (res[4]!=0) res[4][0]=a02;
-  if (res[4]!=0) res[4][1]=a41;
-  if (res[4]!=0) res[4][2]=a00;
-  if (res[4]!=0) res[4][3]=a00;
-  if (res[4]!=0) res[4][4]=a00;
-  if (res[4]!=0) res[4][5]=a57;
+  if (hg_res4) hg_res4[0]=a02;
+  if (hg_res4) hg_res4[1]=a41;
+  if (hg_res4) hg_res4[2]=a00;
+  if (hg_res4) hg_res4[3]=a00;
+  if (hg_res4) hg_res4[4]=a00;
+  if (hg_res4) hg_res4[5]=a57;
   a04=(a04-a34);
   a34=(a60*a04);
-  if (res[4]!=0) res[4][6]=a34;
+  if (hg_res4) hg_res4[6]=a34;
   a04=(a21*a04);
-  if (res[4]!=0) res[4][7]=a04;
+  if (hg_res4) hg_res4[7]=a04;
   a13=(a13-a27);
   a13=(a21*a13);
   a41=(a41+a14);
   a41=(a60*a41);
   a13=(a13+a41);
   a13=(-a13);
-  if (res[4]!=0) res[4][8]=a13;
+  if (hg_res4) hg_res4[8]=a13;
   a13=(-a21);
-  if (res[4]!=0) res[4][9]=a13;
-  if (res[4]!=0) res[4][10]=a60;
-  if (res[4]!=0) res[4][11]=a00;
+  if (hg_res4) hg_res4[9]=a13;
+  if (hg_res4) hg_res4[10]=a60;
+  if (hg_res4) hg_res4[11]=a00;
   a41=(a60*a15);
-  if (res[4]!=0) res[4][12]=a41;
+  if (hg_res4) hg_res4[12]=a41;
   a15=(a21*a15);
-  if (res[4]!=0) res[4][13]=a15;
+  if (hg_res4) hg_res4[13]=a15;
   a21=(a21*a56);
   a36=(a60*a36);
   a21=(a21+a36);
   a21=(-a21);
-  if (res[4]!=0) res[4][14]=a21;
-  if (res[4]!=0) res[4][15]=a13;
-  if (res[4]!=0) res[4][16]=a60;
-  if (res[4]!=0) res[4][17]=a00;
+  if (hg_res4) hg_res4[14]=a21;
+  if (hg_res4) hg_res4[15]=a13;
+  if (hg_res4) hg_res4[16]=a60;
+  if (hg_res4) hg_res4[17]=a00;
   a35=(a35+a39);
   a39=(a08*a35);
   a42=(a42+a44);
@@ -838,19 +849,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a50=(a50-a00);
   a00=(a58*a50);
   a44=(a44+a00);
-  if (res[5]!=0) res[5][0]=a44;
+  if (hg_res5) hg_res5[0]=a44;
   a44=(a06*a49);
   a00=(a22*a25);
   a44=(a44+a00);
   a00=(a28*a50);
   a44=(a44+a00);
-  if (res[5]!=0) res[5][1]=a44;
+  if (hg_res5) hg_res5[1]=a44;
   a25=(a20*a25);
   a49=(a16*a49);
   a25=(a25-a49);
   a50=(a31*a50);
   a25=(a25-a50);
-  if (res[5]!=0) res[5][2]=a25;
+  if (hg_res5) hg_res5[2]=a25;
   a01=(a01*a51);
   a25=(a01+a54);
   a37=(a37*a25);
@@ -860,20 +871,20 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a37-a11);
   a58=(a58*a01);
   a37=(a37+a58);
-  if (res[5]!=0) res[5][3]=a37;
+  if (hg_res5) hg_res5[3]=a37;
   a06=(a06*a25);
   a22=(a22*a51);
   a06=(a06-a22);
   a28=(a28*a01);
   a06=(a06+a28);
-  if (res[5]!=0) res[5][4]=a06;
+  if (hg_res5) hg_res5[4]=a06;
   a16=(a16*a25);
   a20=(a20*a51);
   a16=(a16+a20);
   a31=(a31*a01);
   a16=(a16+a31);
   a16=(-a16);
-  if (res[5]!=0) res[5][5]=a16;
+  if (hg_res5) hg_res5[5]=a16;
   return 0;
 }
 
@@ -963,6 +974,17 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_dynamics_work_bytes(casadi_int *sz_arg, ca
 
 /* ur5_parallel_task_space_dynamics:(q[3],q_dot[3])->(x[3],x_dot[3],J_A[3x3],Jdot_qdot[3],B[3x3],C[3x3],Bdot[3x3],g[3],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -976,10 +998,10 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a108, a109, a110, a111, a112, a113, a114, a115, a116, a117, a118, a119;
   casadi_real a120, a121, a122;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -997,7 +1019,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=cos(a016);
   a018=(a015*a017);
   a016=sin(a016);
@@ -1014,7 +1036,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a021*a022);
   a019=(a019+a023);
   a009=(a009+a019);
-  if (res[0]!=0) res[0][0]=a009;
+  if (hg_res0) hg_res0[0]=a009;
   a023=(a011*a002);
   a024=(a010*a002);
   a025=(a001*a007);
@@ -1034,7 +1056,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a030=(a021*a029);
   a028=(a028+a030);
   a024=(a024+a028);
-  if (res[0]!=0) res[0][1]=a024;
+  if (hg_res0) hg_res0[1]=a024;
   a030=8.9159000000000002e-02;
   a031=(a000*a014);
   a031=(a030+a031);
@@ -1049,19 +1071,19 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a013*a034);
   a033=(a033-a035);
   a031=(a031+a033);
-  if (res[0]!=0) res[0][2]=a031;
+  if (hg_res0) hg_res0[2]=a031;
   a031=(a031-a030);
   a030=(a002*a031);
-  a035=arg[1]? arg[1][1] : 0;
+  a035=hg_arg1[1];
   a036=(a030*a035);
-  a037=arg[1]? arg[1][0] : 0;
+  a037=hg_arg1[0];
   a038=(a024*a037);
   a036=(a036-a038);
   a038=(a002*a033);
-  a039=arg[1]? arg[1][2] : 0;
+  a039=hg_arg1[2];
   a040=(a038*a039);
   a036=(a036+a040);
-  if (res[1]!=0) res[1][0]=a036;
+  if (hg_res1) hg_res1[0]=a036;
   a036=(a009*a037);
   a040=(a001*a031);
   a041=(a040*a035);
@@ -1069,7 +1091,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a001*a033);
   a042=(a041*a039);
   a036=(a036+a042);
-  if (res[1]!=0) res[1][1]=a036;
+  if (hg_res1) hg_res1[1]=a036;
   a023=(a024-a023);
   a036=(a001*a023);
   a012=(a009+a012);
@@ -1082,20 +1104,20 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a043*a039);
   a042=(a042+a044);
   a042=(-a042);
-  if (res[1]!=0) res[1][2]=a042;
+  if (hg_res1) hg_res1[2]=a042;
   a042=(-a024);
-  if (res[2]!=0) res[2][0]=a042;
-  if (res[2]!=0) res[2][1]=a009;
+  if (hg_res2) hg_res2[0]=a042;
+  if (hg_res2) hg_res2[1]=a009;
   a042=0.;
-  if (res[2]!=0) res[2][2]=a042;
-  if (res[2]!=0) res[2][3]=a030;
-  if (res[2]!=0) res[2][4]=a040;
+  if (hg_res2) hg_res2[2]=a042;
+  if (hg_res2) hg_res2[3]=a030;
+  if (hg_res2) hg_res2[4]=a040;
   a042=(-a036);
-  if (res[2]!=0) res[2][5]=a042;
-  if (res[2]!=0) res[2][6]=a038;
-  if (res[2]!=0) res[2][7]=a041;
+  if (hg_res2) hg_res2[5]=a042;
+  if (hg_res2) hg_res2[6]=a038;
+  if (hg_res2) hg_res2[7]=a041;
   a042=(-a043);
-  if (res[2]!=0) res[2][8]=a042;
+  if (hg_res2) hg_res2[8]=a042;
   a042=(a003*a018);
   a044=(a042-a022);
   a045=(a011*a037);
@@ -1216,7 +1238,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a057-a063);
   a042=(a042*a057);
   a044=(a044+a042);
-  if (res[3]!=0) res[3][0]=a044;
+  if (hg_res3) hg_res3[0]=a044;
   a044=(a003*a027);
   a042=(a044-a029);
   a042=(a042*a045);
@@ -1229,7 +1251,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a002);
   a044=(a044*a057);
   a042=(a042+a044);
-  if (res[3]!=0) res[3][1]=a042;
+  if (hg_res3) hg_res3[1]=a042;
   a059=(a059*a032);
   a059=(a034+a059);
   a059=(a059*a049);
@@ -1239,7 +1261,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a059=(a059-a032);
   a034=(a034*a057);
   a059=(a059-a034);
-  if (res[3]!=0) res[3][2]=a059;
+  if (hg_res3) hg_res3[2]=a059;
   a059=6.6600000000000001e-03;
   a034=1.5107400000000000e-02;
   a057=2.5742858747515007e-01;
@@ -1457,32 +1479,32 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a101/a110);
   a111=casadi_sq(a101);
   a102=(a102+a111);
-  if (res[4]!=0) res[4][0]=a102;
+  if (hg_res4) hg_res4[0]=a102;
   a109=(a109/a107);
   a109=(a109/a110);
   a111=(a109*a101);
   a104=(a104/a107);
   a111=(a111-a104);
-  if (res[4]!=0) res[4][1]=a111;
+  if (hg_res4) hg_res4[1]=a111;
   a112=(a101/a110);
   a113=(-a112);
-  if (res[4]!=0) res[4][2]=a113;
+  if (hg_res4) hg_res4[2]=a113;
   a101=(a101*a109);
   a101=(a101-a104);
-  if (res[4]!=0) res[4][3]=a101;
+  if (hg_res4) hg_res4[3]=a101;
   a107=(1./a107);
   a107=casadi_sq(a107);
   a104=casadi_sq(a109);
   a107=(a107+a104);
-  if (res[4]!=0) res[4][4]=a107;
+  if (hg_res4) hg_res4[4]=a107;
   a109=(a109/a110);
   a104=(-a109);
-  if (res[4]!=0) res[4][5]=a104;
-  if (res[4]!=0) res[4][6]=a113;
-  if (res[4]!=0) res[4][7]=a104;
+  if (hg_res4) hg_res4[5]=a104;
+  if (hg_res4) hg_res4[6]=a113;
+  if (hg_res4) hg_res4[7]=a104;
   a110=(1./a110);
   a110=casadi_sq(a110);
-  if (res[4]!=0) res[4][8]=a110;
+  if (hg_res4) hg_res4[8]=a110;
   a041=(a041/a100);
   a104=(a094*a041);
   a040=(a040-a104);
@@ -1933,7 +1955,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a112*a097);
   a004=(a004+a002);
   a091=(a091-a004);
-  if (res[5]!=0) res[5][0]=a091;
+  if (hg_res5) hg_res5[0]=a091;
   a091=(a009*a107);
   a004=(a024*a101);
   a091=(a091-a004);
@@ -1960,7 +1982,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a035=(a109*a097);
   a081=(a081+a035);
   a004=(a004-a081);
-  if (res[5]!=0) res[5][1]=a004;
+  if (hg_res5) hg_res5[1]=a004;
   a004=(a024*a112);
   a081=(a009*a109);
   a004=(a004-a081);
@@ -1987,7 +2009,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=(a110*a097);
   a021=(a021-a097);
   a079=(a079-a021);
-  if (res[5]!=0) res[5][2]=a079;
+  if (hg_res5) hg_res5[2]=a079;
   a079=(a062*a002);
   a021=(a058*a091);
   a079=(a079-a021);
@@ -2025,7 +2047,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a112*a013);
   a035=(a035+a037);
   a021=(a021-a035);
-  if (res[5]!=0) res[5][3]=a021;
+  if (hg_res5) hg_res5[3]=a021;
   a021=(a091*a079);
   a035=(a002*a097);
   a021=(a021+a035);
@@ -2037,7 +2059,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a109*a013);
   a035=(a035+a037);
   a021=(a021-a035);
-  if (res[5]!=0) res[5][4]=a021;
+  if (hg_res5) hg_res5[4]=a021;
   a079=(a004*a079);
   a097=(a081*a097);
   a079=(a079-a097);
@@ -2049,7 +2071,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=(a110*a013);
   a001=(a001-a013);
   a079=(a079-a001);
-  if (res[5]!=0) res[5][5]=a079;
+  if (hg_res5) hg_res5[5]=a079;
   a079=(a085*a080);
   a058=(a058*a004);
   a001=(a062*a081);
@@ -2087,7 +2109,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a112*a097);
   a050=(a050-a021);
   a058=(a058-a050);
-  if (res[5]!=0) res[5][6]=a058;
+  if (hg_res5) hg_res5[6]=a058;
   a058=(a091*a079);
   a050=(a002*a001);
   a058=(a058+a050);
@@ -2099,7 +2121,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a109*a097);
   a050=(a050-a021);
   a058=(a058-a050);
-  if (res[5]!=0) res[5][7]=a058;
+  if (hg_res5) hg_res5[7]=a058;
   a079=(a004*a079);
   a001=(a081*a001);
   a079=(a079-a001);
@@ -2111,7 +2133,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=(a013+a032);
   a097=(a097-a013);
   a079=(a079-a097);
-  if (res[5]!=0) res[5][8]=a079;
+  if (hg_res5) hg_res5[8]=a079;
   a079=(a003*a024);
   a097=(a031*a030);
   a079=(a079-a097);
@@ -2276,21 +2298,21 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=(a112*a039);
   a038=(a038-a096);
   a038=(-a038);
-  if (res[6]!=0) res[6][0]=a038;
+  if (hg_res6) hg_res6[0]=a038;
   a038=(a111*a087);
   a096=(a107*a084);
   a038=(a038+a096);
   a096=(a109*a039);
   a038=(a038-a096);
   a038=(-a038);
-  if (res[6]!=0) res[6][1]=a038;
+  if (hg_res6) hg_res6[1]=a038;
   a039=(a110*a039);
   a087=(a112*a087);
   a084=(a109*a084);
   a087=(a087+a084);
   a039=(a039-a087);
   a039=(-a039);
-  if (res[6]!=0) res[6][2]=a039;
+  if (hg_res6) hg_res6[2]=a039;
   a039=(a079*a101);
   a087=(a058*a107);
   a039=(a039+a087);
@@ -2312,21 +2334,21 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=(a112*a038);
   a087=(a087-a096);
   a087=(-a087);
-  if (res[6]!=0) res[6][3]=a087;
+  if (hg_res6) hg_res6[3]=a087;
   a087=(a111*a039);
   a096=(a107*a084);
   a087=(a087+a096);
   a096=(a109*a038);
   a087=(a087-a096);
   a087=(-a087);
-  if (res[6]!=0) res[6][4]=a087;
+  if (hg_res6) hg_res6[4]=a087;
   a038=(a110*a038);
   a039=(a112*a039);
   a084=(a109*a084);
   a039=(a039+a084);
   a038=(a038-a039);
   a038=(-a038);
-  if (res[6]!=0) res[6][5]=a038;
+  if (hg_res6) hg_res6[5]=a038;
   a030=(a030*a110);
   a079=(a079*a112);
   a058=(a058*a109);
@@ -2348,21 +2370,21 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=(a112*a023);
   a102=(a102-a003);
   a102=(-a102);
-  if (res[6]!=0) res[6][6]=a102;
+  if (hg_res6) hg_res6[6]=a102;
   a111=(a111*a030);
   a107=(a107*a009);
   a111=(a111+a107);
   a107=(a109*a023);
   a111=(a111-a107);
   a111=(-a111);
-  if (res[6]!=0) res[6][7]=a111;
+  if (hg_res6) hg_res6[7]=a111;
   a110=(a110*a023);
   a112=(a112*a030);
   a109=(a109*a009);
   a112=(a112+a109);
   a110=(a110-a112);
   a110=(-a110);
-  if (res[6]!=0) res[6][8]=a110;
+  if (hg_res6) hg_res6[8]=a110;
   a110=1.3084170000000001e-01;
   a112=9.8100000000000005e+00;
   a109=(a112*a006);
@@ -2420,19 +2442,19 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a104=(a104+a116);
   a093=(a093*a055);
   a104=(a104-a093);
-  if (res[7]!=0) res[7][0]=a104;
+  if (hg_res7) hg_res7[0]=a104;
   a091=(a091*a023);
   a002=(a002*a000);
   a091=(a091+a002);
   a019=(a019*a055);
   a091=(a091-a019);
-  if (res[7]!=0) res[7][1]=a091;
+  if (hg_res7) hg_res7[1]=a091;
   a004=(a004*a023);
   a081=(a081*a000);
   a004=(a004-a081);
   a080=(a080*a055);
   a004=(a004-a080);
-  if (res[7]!=0) res[7][2]=a004;
+  if (hg_res7) hg_res7[2]=a004;
   a004=casadi_fabs(a059);
   a067=casadi_fabs(a067);
   a004=casadi_fmax(a004,a067);
@@ -2455,7 +2477,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043/a099);
   a071=casadi_fmin(a071,a043);
   a059=casadi_fmin(a059,a071);
-  if (res[8]!=0) res[8][0]=a059;
+  if (hg_res8) hg_res8[0]=a059;
   return 0;
 }
 
@@ -2551,6 +2573,12 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_task_space_dynamics_work_bytes(casadi_int 
 
 /* ur5_parallel_task_space_regressor:(q[3],q_dot[3],r[3],r_dot[3])->(Y[3x30],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2563,39 +2591,39 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a096, a097, a098, a099, a100, a101, a102, a103, a104, a105, a106, a107;
   casadi_real a108;
   a000=0.;
-  if (res[0]!=0) res[0][0]=a000;
-  if (res[0]!=0) res[0][1]=a000;
-  if (res[0]!=0) res[0][2]=a000;
-  if (res[0]!=0) res[0][3]=a000;
-  if (res[0]!=0) res[0][4]=a000;
-  if (res[0]!=0) res[0][5]=a000;
-  if (res[0]!=0) res[0][6]=a000;
-  if (res[0]!=0) res[0][7]=a000;
-  if (res[0]!=0) res[0][8]=a000;
-  if (res[0]!=0) res[0][9]=a000;
-  if (res[0]!=0) res[0][10]=a000;
-  if (res[0]!=0) res[0][11]=a000;
-  if (res[0]!=0) res[0][12]=a000;
-  if (res[0]!=0) res[0][13]=a000;
-  if (res[0]!=0) res[0][14]=a000;
-  if (res[0]!=0) res[0][15]=a000;
-  if (res[0]!=0) res[0][16]=a000;
-  if (res[0]!=0) res[0][17]=a000;
-  if (res[0]!=0) res[0][18]=a000;
-  if (res[0]!=0) res[0][19]=a000;
-  if (res[0]!=0) res[0][20]=a000;
-  if (res[0]!=0) res[0][21]=a000;
-  if (res[0]!=0) res[0][22]=a000;
-  if (res[0]!=0) res[0][23]=a000;
-  if (res[0]!=0) res[0][24]=a000;
-  if (res[0]!=0) res[0][25]=a000;
-  if (res[0]!=0) res[0][26]=a000;
-  a000=arg[0]? arg[0][0] : 0;
+  if (hg_res0) hg_res0[0]=a000;
+  if (hg_res0) hg_res0[1]=a000;
+  if (hg_res0) hg_res0[2]=a000;
+  if (hg_res0) hg_res0[3]=a000;
+  if (hg_res0) hg_res0[4]=a000;
+  if (hg_res0) hg_res0[5]=a000;
+  if (hg_res0) hg_res0[6]=a000;
+  if (hg_res0) hg_res0[7]=a000;
+  if (hg_res0) hg_res0[8]=a000;
+  if (hg_res0) hg_res0[9]=a000;
+  if (hg_res0) hg_res0[10]=a000;
+  if (hg_res0) hg_res0[11]=a000;
+  if (hg_res0) hg_res0[12]=a000;
+  if (hg_res0) hg_res0[13]=a000;
+  if (hg_res0) hg_res0[14]=a000;
+  if (hg_res0) hg_res0[15]=a000;
+  if (hg_res0) hg_res0[16]=a000;
+  if (hg_res0) hg_res0[17]=a000;
+  if (hg_res0) hg_res0[18]=a000;
+  if (hg_res0) hg_res0[19]=a000;
+  if (hg_res0) hg_res0[20]=a000;
+  if (hg_res0) hg_res0[21]=a000;
+  if (hg_res0) hg_res0[22]=a000;
+  if (hg_res0) hg_res0[23]=a000;
+  if (hg_res0) hg_res0[24]=a000;
+  if (hg_res0) hg_res0[25]=a000;
+  if (hg_res0) hg_res0[26]=a000;
+  a000=hg_arg0[0];
   a001=cos(a000);
   a002=8.9159000000000002e-02;
   a003=4.2499999999999999e-01;
   a004=4.8966386501092529e-12;
-  a005=arg[0]? arg[0][1] : 0;
+  a005=hg_arg0[1];
   a006=cos(a005);
   a007=(a004*a006);
   a005=sin(a005);
@@ -2603,7 +2631,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a003*a007);
   a008=(a002+a008);
   a009=3.9225000000046345e-01;
-  a010=arg[0]? arg[0][2] : 0;
+  a010=hg_arg0[2];
   a011=cos(a010);
   a012=(a007*a011);
   a013=(a004*a005);
@@ -2706,14 +2734,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=casadi_fmax(a041,a037);
   a042=sqrt(a042);
   a017=(a017/a042);
-  a043=arg[3]? arg[3][1] : 0;
-  a044=arg[1]? arg[1][1] : 0;
+  a043=hg_arg3[1];
+  a044=hg_arg1[1];
   a006=(a006*a044);
   a045=(a004*a006);
   a005=(a005*a044);
   a045=(a045-a005);
   a046=(a001*a045);
-  a047=arg[1]? arg[1][0] : 0;
+  a047=hg_arg1[0];
   a048=(a000*a047);
   a049=(a013*a048);
   a046=(a046-a049);
@@ -2723,7 +2751,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a049=(a049-a051);
   a051=(a028*a050);
   a049=(a049-a051);
-  a052=arg[1]? arg[1][2] : 0;
+  a052=hg_arg1[2];
   a053=(a011*a052);
   a054=(a025*a053);
   a055=(a007*a048);
@@ -2751,16 +2779,16 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055+a046);
   a054=(a054-a055);
   a049=(a049+a054);
-  a055=arg[2]? arg[2][1] : 0;
+  a055=hg_arg2[1];
   a046=(a033*a055);
-  a027=arg[2]? arg[2][0] : 0;
+  a027=hg_arg2[0];
   a025=(a031*a027);
   a046=(a046-a025);
   a046=(a046/a038);
   a025=(a002*a027);
   a006=(a019*a055);
   a025=(a025+a006);
-  a006=arg[2]? arg[2][2] : 0;
+  a006=hg_arg2[2];
   a056=(a032*a006);
   a025=(a025-a056);
   a056=(a039*a046);
@@ -2828,7 +2856,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=(a057+a058);
   a043=(a043-a057);
   a057=(a033*a043);
-  a058=arg[3]? arg[3][0] : 0;
+  a058=hg_arg3[0];
   a061=(a013*a050);
   a045=(a000*a045);
   a061=(a061+a045);
@@ -2878,7 +2906,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a009=(a002*a058);
   a012=(a019*a043);
   a009=(a009+a012);
-  a012=arg[3]? arg[3][2] : 0;
+  a012=hg_arg3[2];
   a029=(a029*a050);
   a045=(a045+a062);
   a045=(a000*a045);
@@ -2944,17 +2972,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a001);
   a001=(a016*a043);
   a029=(a029-a001);
-  if (res[0]!=0) res[0][27]=a029;
+  if (hg_res0) hg_res0[27]=a029;
   a012=(a033*a012);
   a029=(a019*a021);
   a012=(a012+a029);
   a029=(a018*a043);
   a012=(a012-a029);
-  if (res[0]!=0) res[0][28]=a012;
+  if (hg_res0) hg_res0[28]=a012;
   a043=(a024*a043);
   a021=(a032*a021);
   a043=(a043-a021);
-  if (res[0]!=0) res[0][29]=a043;
+  if (hg_res0) hg_res0[29]=a043;
   a043=(a047-a046);
   a021=(a028*a043);
   a012=(a007*a021);
@@ -3047,17 +3075,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067-a068);
   a068=(a016*a013);
   a067=(a067-a068);
-  if (res[0]!=0) res[0][30]=a067;
+  if (hg_res0) hg_res0[30]=a067;
   a062=(a033*a062);
   a067=(a019*a026);
   a062=(a062+a067);
   a067=(a018*a013);
   a062=(a062-a067);
-  if (res[0]!=0) res[0][31]=a062;
+  if (hg_res0) hg_res0[31]=a062;
   a013=(a024*a013);
   a026=(a032*a026);
   a013=(a013-a026);
-  if (res[0]!=0) res[0][32]=a013;
+  if (hg_res0) hg_res0[32]=a013;
   a013=(a029*a008);
   a013=(a013-a034);
   a026=(a048*a025);
@@ -3130,17 +3158,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a077=(a077-a078);
   a078=(a016*a076);
   a077=(a077-a078);
-  if (res[0]!=0) res[0][33]=a077;
+  if (hg_res0) hg_res0[33]=a077;
   a069=(a033*a069);
   a077=(a019*a013);
   a069=(a069+a077);
   a077=(a018*a076);
   a069=(a069-a077);
-  if (res[0]!=0) res[0][34]=a069;
+  if (hg_res0) hg_res0[34]=a069;
   a076=(a024*a076);
   a013=(a032*a013);
   a076=(a076-a013);
-  if (res[0]!=0) res[0][35]=a076;
+  if (hg_res0) hg_res0[35]=a076;
   a076=(a026*a001);
   a054=(a043*a054);
   a076=(a076+a054);
@@ -3235,17 +3263,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=(a086-a087);
   a087=(a016*a085);
   a086=(a086-a087);
-  if (res[0]!=0) res[0][36]=a086;
+  if (hg_res0) hg_res0[36]=a086;
   a077=(a033*a077);
   a086=(a019*a076);
   a077=(a077+a086);
   a086=(a018*a085);
   a077=(a077-a086);
-  if (res[0]!=0) res[0][37]=a077;
+  if (hg_res0) hg_res0[37]=a077;
   a085=(a024*a085);
   a076=(a032*a076);
   a085=(a085-a076);
-  if (res[0]!=0) res[0][38]=a085;
+  if (hg_res0) hg_res0[38]=a085;
   a085=(a029*a005);
   a085=(a085-a049);
   a076=(a048*a064);
@@ -3290,17 +3318,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a023-a061);
   a061=(a016*a073);
   a023=(a023-a061);
-  if (res[0]!=0) res[0][39]=a023;
+  if (hg_res0) hg_res0[39]=a023;
   a067=(a033*a067);
   a023=(a019*a085);
   a067=(a067+a023);
   a023=(a018*a073);
   a067=(a067-a023);
-  if (res[0]!=0) res[0][40]=a067;
+  if (hg_res0) hg_res0[40]=a067;
   a073=(a024*a073);
   a085=(a032*a085);
   a073=(a073-a085);
-  if (res[0]!=0) res[0][41]=a073;
+  if (hg_res0) hg_res0[41]=a073;
   a073=(a043*a080);
   a085=(a078*a062);
   a073=(a073-a085);
@@ -3335,17 +3363,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067-a061);
   a061=(a016*a085);
   a067=(a067-a061);
-  if (res[0]!=0) res[0][42]=a067;
+  if (hg_res0) hg_res0[42]=a067;
   a073=(a033*a073);
   a067=(a019*a023);
   a073=(a073+a067);
   a067=(a018*a085);
   a073=(a073-a067);
-  if (res[0]!=0) res[0][43]=a073;
+  if (hg_res0) hg_res0[43]=a073;
   a085=(a024*a085);
   a023=(a032*a023);
   a085=(a085-a023);
-  if (res[0]!=0) res[0][44]=a085;
+  if (hg_res0) hg_res0[44]=a085;
   a085=(a048*a078);
   a023=(a029*a081);
   a085=(a085+a023);
@@ -3385,17 +3413,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067-a061);
   a061=(a016*a073);
   a067=(a067-a061);
-  if (res[0]!=0) res[0][45]=a067;
+  if (hg_res0) hg_res0[45]=a067;
   a023=(a033*a023);
   a067=(a019*a085);
   a023=(a023+a067);
   a067=(a018*a073);
   a023=(a023-a067);
-  if (res[0]!=0) res[0][46]=a023;
+  if (hg_res0) hg_res0[46]=a023;
   a073=(a024*a073);
   a085=(a032*a085);
   a073=(a073-a085);
-  if (res[0]!=0) res[0][47]=a073;
+  if (hg_res0) hg_res0[47]=a073;
   a073=(a060*a070);
   a085=(a044*a075);
   a073=(a073+a085);
@@ -3421,17 +3449,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067+a061);
   a061=(a016*a023);
   a067=(a067-a061);
-  if (res[0]!=0) res[0][48]=a067;
+  if (hg_res0) hg_res0[48]=a067;
   a067=(a019*a085);
   a073=(a033*a073);
   a067=(a067-a073);
   a073=(a018*a023);
   a067=(a067-a073);
-  if (res[0]!=0) res[0][49]=a067;
+  if (hg_res0) hg_res0[49]=a067;
   a023=(a024*a023);
   a085=(a032*a085);
   a023=(a023-a085);
-  if (res[0]!=0) res[0][50]=a023;
+  if (hg_res0) hg_res0[50]=a023;
   a023=(a022*a062);
   a085=(a043*a079);
   a023=(a023+a085);
@@ -3480,17 +3508,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a080);
   a080=(a016*a069);
   a083=(a083-a080);
-  if (res[0]!=0) res[0][51]=a083;
+  if (hg_res0) hg_res0[51]=a083;
   a083=(a019*a013);
   a023=(a033*a023);
   a083=(a083-a023);
   a023=(a018*a069);
   a083=(a083-a023);
-  if (res[0]!=0) res[0][52]=a083;
+  if (hg_res0) hg_res0[52]=a083;
   a069=(a024*a069);
   a013=(a032*a013);
   a069=(a069-a013);
-  if (res[0]!=0) res[0][53]=a069;
+  if (hg_res0) hg_res0[53]=a069;
   a069=(a048*a022);
   a013=(a029*a004);
   a069=(a069+a013);
@@ -3530,17 +3558,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a070-a083);
   a083=(a016*a075);
   a070=(a070-a083);
-  if (res[0]!=0) res[0][54]=a070;
+  if (hg_res0) hg_res0[54]=a070;
   a013=(a033*a013);
   a070=(a019*a069);
   a013=(a013+a070);
   a070=(a018*a075);
   a013=(a013-a070);
-  if (res[0]!=0) res[0][55]=a013;
+  if (hg_res0) hg_res0[55]=a013;
   a075=(a024*a075);
   a069=(a032*a069);
   a075=(a075-a069);
-  if (res[0]!=0) res[0][56]=a075;
+  if (hg_res0) hg_res0[56]=a075;
   a054=(a026*a054);
   a050=(a071*a050);
   a054=(a054+a050);
@@ -3575,17 +3603,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a075);
   a075=(a016*a082);
   a050=(a050-a075);
-  if (res[0]!=0) res[0][57]=a050;
+  if (hg_res0) hg_res0[57]=a050;
   a079=(a033*a079);
   a050=(a019*a054);
   a079=(a079+a050);
   a050=(a018*a082);
   a079=(a079-a050);
-  if (res[0]!=0) res[0][58]=a079;
+  if (hg_res0) hg_res0[58]=a079;
   a082=(a024*a082);
   a054=(a032*a054);
   a082=(a082-a054);
-  if (res[0]!=0) res[0][59]=a082;
+  if (hg_res0) hg_res0[59]=a082;
   a082=(a011*a049);
   a054=(a010*a034);
   a082=(a082+a054);
@@ -3882,18 +3910,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a051=(a051-a098);
   a098=(a016*a030);
   a051=(a051+a098);
-  if (res[0]!=0) res[0][60]=a051;
+  if (hg_res0) hg_res0[60]=a051;
   a089=(a033*a089);
   a051=(a019*a079);
   a089=(a089+a051);
   a051=(a018*a030);
   a089=(a089+a051);
-  if (res[0]!=0) res[0][61]=a089;
+  if (hg_res0) hg_res0[61]=a089;
   a079=(a032*a079);
   a030=(a024*a030);
   a079=(a079+a030);
   a079=(-a079);
-  if (res[0]!=0) res[0][62]=a079;
+  if (hg_res0) hg_res0[62]=a079;
   a079=(a048*a049);
   a079=(a079-a034);
   a030=(a029*a043);
@@ -3998,18 +4026,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099-a051);
   a051=(a016*a079);
   a099=(a099+a051);
-  if (res[0]!=0) res[0][63]=a099;
+  if (hg_res0) hg_res0[63]=a099;
   a100=(a033*a100);
   a099=(a019*a030);
   a100=(a100+a099);
   a099=(a018*a079);
   a100=(a100+a099);
-  if (res[0]!=0) res[0][64]=a100;
+  if (hg_res0) hg_res0[64]=a100;
   a030=(a032*a030);
   a079=(a024*a079);
   a030=(a030+a079);
   a030=(-a030);
-  if (res[0]!=0) res[0][65]=a030;
+  if (hg_res0) hg_res0[65]=a030;
   a022=(a010*a022);
   a078=(a011*a078);
   a022=(a022-a078);
@@ -4134,18 +4162,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a061-a015);
   a015=(a016*a008);
   a061=(a061+a015);
-  if (res[0]!=0) res[0][66]=a061;
+  if (hg_res0) hg_res0[66]=a061;
   a054=(a033*a054);
   a061=(a019*a013);
   a054=(a054+a061);
   a061=(a018*a008);
   a054=(a054+a061);
-  if (res[0]!=0) res[0][67]=a054;
+  if (hg_res0) hg_res0[67]=a054;
   a013=(a032*a013);
   a008=(a024*a008);
   a013=(a013+a008);
   a013=(-a013);
-  if (res[0]!=0) res[0][68]=a013;
+  if (hg_res0) hg_res0[68]=a013;
   a005=(a029*a005);
   a005=(a005-a082);
   a064=(a048*a064);
@@ -4222,18 +4250,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a067);
   a067=(a016*a005);
   a001=(a001+a067);
-  if (res[0]!=0) res[0][69]=a001;
+  if (hg_res0) hg_res0[69]=a001;
   a027=(a033*a027);
   a001=(a019*a023);
   a027=(a027+a001);
   a001=(a018*a005);
   a027=(a027+a001);
-  if (res[0]!=0) res[0][70]=a027;
+  if (hg_res0) hg_res0[70]=a027;
   a023=(a032*a023);
   a005=(a024*a005);
   a023=(a023+a005);
   a023=(-a023);
-  if (res[0]!=0) res[0][71]=a023;
+  if (hg_res0) hg_res0[71]=a023;
   a023=(a085*a021);
   a005=(a086*a046);
   a023=(a023+a005);
@@ -4269,17 +4297,17 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a067);
   a067=(a016*a023);
   a001=(a001-a067);
-  if (res[0]!=0) res[0][72]=a001;
+  if (hg_res0) hg_res0[72]=a001;
   a005=(a033*a005);
   a001=(a019*a027);
   a005=(a005+a001);
   a001=(a018*a023);
   a005=(a005-a001);
-  if (res[0]!=0) res[0][73]=a005;
+  if (hg_res0) hg_res0[73]=a005;
   a023=(a024*a023);
   a027=(a032*a027);
   a023=(a023-a027);
-  if (res[0]!=0) res[0][74]=a023;
+  if (hg_res0) hg_res0[74]=a023;
   a023=(a029*a022);
   a027=(a048*a004);
   a023=(a023+a027);
@@ -4320,18 +4348,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a067);
   a067=(a016*a023);
   a001=(a001+a067);
-  if (res[0]!=0) res[0][75]=a001;
+  if (hg_res0) hg_res0[75]=a001;
   a027=(a033*a027);
   a001=(a019*a005);
   a027=(a027+a001);
   a001=(a018*a023);
   a027=(a027+a001);
-  if (res[0]!=0) res[0][76]=a027;
+  if (hg_res0) hg_res0[76]=a027;
   a005=(a032*a005);
   a023=(a024*a023);
   a005=(a005+a023);
   a005=(-a005);
-  if (res[0]!=0) res[0][77]=a005;
+  if (hg_res0) hg_res0[77]=a005;
   a005=(a060*a102);
   a023=(a044*a105);
   a005=(a005+a023);
@@ -4358,18 +4386,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001+a067);
   a067=(a016*a027);
   a001=(a001+a067);
-  if (res[0]!=0) res[0][78]=a001;
+  if (hg_res0) hg_res0[78]=a001;
   a001=(a019*a023);
   a005=(a033*a005);
   a001=(a001-a005);
   a005=(a018*a027);
   a001=(a001+a005);
-  if (res[0]!=0) res[0][79]=a001;
+  if (hg_res0) hg_res0[79]=a001;
   a023=(a032*a023);
   a027=(a024*a027);
   a023=(a023+a027);
   a023=(-a023);
-  if (res[0]!=0) res[0][80]=a023;
+  if (hg_res0) hg_res0[80]=a023;
   a021=(a026*a021);
   a023=(a085*a089);
   a021=(a021-a023);
@@ -4419,18 +4447,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011-a004);
   a004=(a016*a021);
   a011=(a011+a004);
-  if (res[0]!=0) res[0][81]=a011;
+  if (hg_res0) hg_res0[81]=a011;
   a022=(a033*a022);
   a011=(a019*a084);
   a022=(a022+a011);
   a011=(a018*a021);
   a022=(a022+a011);
-  if (res[0]!=0) res[0][82]=a022;
+  if (hg_res0) hg_res0[82]=a022;
   a084=(a032*a084);
   a021=(a024*a021);
   a084=(a084+a021);
   a084=(-a084);
-  if (res[0]!=0) res[0][83]=a084;
+  if (hg_res0) hg_res0[83]=a084;
   a048=(a048*a058);
   a029=(a029*a103);
   a048=(a048+a029);
@@ -4471,18 +4499,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a105=(a105-a044);
   a044=(a016*a048);
   a105=(a105+a044);
-  if (res[0]!=0) res[0][84]=a105;
+  if (hg_res0) hg_res0[84]=a105;
   a060=(a033*a060);
   a105=(a019*a009);
   a060=(a060+a105);
   a105=(a018*a048);
   a060=(a060+a105);
-  if (res[0]!=0) res[0][85]=a060;
+  if (hg_res0) hg_res0[85]=a060;
   a009=(a032*a009);
   a048=(a024*a048);
   a009=(a009+a048);
   a009=(-a009);
-  if (res[0]!=0) res[0][86]=a009;
+  if (hg_res0) hg_res0[86]=a009;
   a089=(a026*a089);
   a098=(a071*a098);
   a089=(a089+a098);
@@ -4518,18 +4546,18 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002-a031);
   a016=(a016*a089);
   a002=(a002+a016);
-  if (res[0]!=0) res[0][87]=a002;
+  if (hg_res0) hg_res0[87]=a002;
   a033=(a033*a026);
   a019=(a019*a106);
   a033=(a033+a019);
   a018=(a018*a089);
   a033=(a033+a018);
-  if (res[0]!=0) res[0][88]=a033;
+  if (hg_res0) hg_res0[88]=a033;
   a032=(a032*a106);
   a024=(a024*a089);
   a032=(a032+a024);
   a032=(-a032);
-  if (res[0]!=0) res[0][89]=a032;
+  if (hg_res0) hg_res0[89]=a032;
   a032=casadi_fabs(a036);
   a040=casadi_fabs(a040);
   a032=casadi_fmax(a032,a040);
@@ -4541,7 +4569,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=casadi_fmin(a036,a041);
   a055=(a055/a032);
   a036=casadi_fmin(a036,a055);
-  if (res[1]!=0) res[1][0]=a036;
+  if (hg_res1) hg_res1[0]=a036;
   return 0;
 }
 
@@ -4627,30 +4655,34 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_task_space_regressor_work_bytes(casadi_int
 
 /* ur5_parallel_gravity_regressor:(q[3])->(G[3x12],G_q[3x12],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38;
   a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a00;
-  if (res[0]!=0) res[0][2]=a00;
-  if (res[0]!=0) res[0][3]=a00;
-  if (res[0]!=0) res[0][4]=a00;
-  if (res[0]!=0) res[0][5]=a00;
-  if (res[0]!=0) res[0][6]=a00;
-  if (res[0]!=0) res[0][7]=a00;
-  if (res[0]!=0) res[0][8]=a00;
-  if (res[0]!=0) res[0][9]=a00;
-  if (res[0]!=0) res[0][10]=a00;
-  if (res[0]!=0) res[0][11]=a00;
-  a01=arg[0]? arg[0][0] : 0;
+  if (hg_res0) hg_res0[0]=a00;
+  if (hg_res0) hg_res0[1]=a00;
+  if (hg_res0) hg_res0[2]=a00;
+  if (hg_res0) hg_res0[3]=a00;
+  if (hg_res0) hg_res0[4]=a00;
+  if (hg_res0) hg_res0[5]=a00;
+  if (hg_res0) hg_res0[6]=a00;
+  if (hg_res0) hg_res0[7]=a00;
+  if (hg_res0) hg_res0[8]=a00;
+  if (hg_res0) hg_res0[9]=a00;
+  if (hg_res0) hg_res0[10]=a00;
+  if (hg_res0) hg_res0[11]=a00;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a03=8.9159000000000002e-02;
   a04=4.2499999999999999e-01;
   a05=4.8966386501092529e-12;
-  a06=arg[0]? arg[0][1] : 0;
+  a06=hg_arg0[1];
   a07=cos(a06);
   a08=(a05*a07);
   a06=sin(a06);
@@ -4658,7 +4690,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a04*a08);
   a09=(a03+a09);
   a10=3.9225000000046345e-01;
-  a11=arg[0]? arg[0][2] : 0;
+  a11=hg_arg0[2];
   a12=cos(a11);
   a13=(a08*a12);
   a05=(a05*a06);
@@ -4802,17 +4834,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(a31-a36);
   a36=(a15*a30);
   a31=(a31-a36);
-  if (res[0]!=0) res[0][12]=a31;
+  if (hg_res0) hg_res0[12]=a31;
   a29=(a22*a29);
   a31=(a09*a35);
   a29=(a29+a31);
   a31=(a13*a30);
   a29=(a29-a31);
-  if (res[0]!=0) res[0][13]=a29;
+  if (hg_res0) hg_res0[13]=a29;
   a30=(a17*a30);
   a35=(a20*a35);
   a30=(a30-a35);
-  if (res[0]!=0) res[0][14]=a30;
+  if (hg_res0) hg_res0[14]=a30;
   a30=(a26/a24);
   a35=(a16*a30);
   a35=(a35/a34);
@@ -4829,17 +4861,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a31=(a31-a36);
   a36=(a15*a35);
   a31=(a31+a36);
-  if (res[0]!=0) res[0][15]=a31;
+  if (hg_res0) hg_res0[15]=a31;
   a31=(a13*a35);
   a29=(a22*a29);
   a36=(a09*a30);
   a29=(a29+a36);
   a31=(a31-a29);
-  if (res[0]!=0) res[0][16]=a31;
+  if (hg_res0) hg_res0[16]=a31;
   a30=(a20*a30);
   a35=(a17*a35);
   a30=(a30-a35);
-  if (res[0]!=0) res[0][17]=a30;
+  if (hg_res0) hg_res0[17]=a30;
   a30=(a25*a08);
   a35=(a26*a06);
   a30=(a30-a35);
@@ -4864,17 +4896,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=(a29-a37);
   a37=(a15*a31);
   a29=(a29-a37);
-  if (res[0]!=0) res[0][18]=a29;
+  if (hg_res0) hg_res0[18]=a29;
   a35=(a22*a35);
   a29=(a09*a36);
   a35=(a35+a29);
   a29=(a13*a31);
   a35=(a35-a29);
-  if (res[0]!=0) res[0][19]=a35;
+  if (hg_res0) hg_res0[19]=a35;
   a31=(a17*a31);
   a36=(a20*a36);
   a31=(a31-a36);
-  if (res[0]!=0) res[0][20]=a31;
+  if (hg_res0) hg_res0[20]=a31;
   a31=(a25/a24);
   a36=(a16*a31);
   a36=(a36/a34);
@@ -4891,17 +4923,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=(a29-a37);
   a37=(a15*a36);
   a29=(a29+a37);
-  if (res[0]!=0) res[0][21]=a29;
+  if (hg_res0) hg_res0[21]=a29;
   a29=(a13*a36);
   a35=(a22*a35);
   a37=(a09*a31);
   a35=(a35+a37);
   a29=(a29-a35);
-  if (res[0]!=0) res[0][22]=a29;
+  if (hg_res0) hg_res0[22]=a29;
   a31=(a20*a31);
   a36=(a17*a36);
   a31=(a31-a36);
-  if (res[0]!=0) res[0][23]=a31;
+  if (hg_res0) hg_res0[23]=a31;
   a31=(a12*a25);
   a36=(a11*a26);
   a31=(a31+a36);
@@ -4949,17 +4981,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a35-a37);
   a37=(a15*a19);
   a35=(a35-a37);
-  if (res[0]!=0) res[0][24]=a35;
+  if (hg_res0) hg_res0[24]=a35;
   a05=(a22*a05);
   a35=(a09*a27);
   a05=(a05+a35);
   a35=(a13*a19);
   a05=(a05-a35);
-  if (res[0]!=0) res[0][25]=a05;
+  if (hg_res0) hg_res0[25]=a05;
   a19=(a17*a19);
   a27=(a20*a27);
   a19=(a19-a27);
-  if (res[0]!=0) res[0][26]=a19;
+  if (hg_res0) hg_res0[26]=a19;
   a19=(a29/a24);
   a27=(a16*a19);
   a27=(a27-a29);
@@ -4977,17 +5009,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a35=(a35-a37);
   a37=(a15*a27);
   a35=(a35+a37);
-  if (res[0]!=0) res[0][27]=a35;
+  if (hg_res0) hg_res0[27]=a35;
   a35=(a13*a27);
   a05=(a22*a05);
   a37=(a09*a19);
   a05=(a05+a37);
   a35=(a35-a05);
-  if (res[0]!=0) res[0][28]=a35;
+  if (hg_res0) hg_res0[28]=a35;
   a19=(a20*a19);
   a27=(a17*a27);
   a19=(a19-a27);
-  if (res[0]!=0) res[0][29]=a19;
+  if (hg_res0) hg_res0[29]=a19;
   a19=(a12*a08);
   a27=(a11*a06);
   a19=(a19-a27);
@@ -5018,17 +5050,17 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08-a27);
   a27=(a15*a11);
   a08=(a08-a27);
-  if (res[0]!=0) res[0][30]=a08;
+  if (hg_res0) hg_res0[30]=a08;
   a12=(a22*a12);
   a08=(a09*a06);
   a12=(a12+a08);
   a08=(a13*a11);
   a12=(a12-a08);
-  if (res[0]!=0) res[0][31]=a12;
+  if (hg_res0) hg_res0[31]=a12;
   a11=(a17*a11);
   a06=(a20*a06);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][32]=a11;
+  if (hg_res0) hg_res0[32]=a11;
   a11=(a31/a24);
   a06=(a16*a11);
   a06=(a06-a31);
@@ -5046,57 +5078,57 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a21-a03);
   a15=(a15*a06);
   a21=(a21+a15);
-  if (res[0]!=0) res[0][33]=a21;
+  if (hg_res0) hg_res0[33]=a21;
   a13=(a13*a06);
   a22=(a22*a02);
   a09=(a09*a11);
   a22=(a22+a09);
   a13=(a13-a22);
-  if (res[0]!=0) res[0][34]=a13;
+  if (hg_res0) hg_res0[34]=a13;
   a20=(a20*a11);
   a17=(a17*a06);
   a20=(a20-a17);
-  if (res[0]!=0) res[0][35]=a20;
-  if (res[1]!=0) res[1][0]=a00;
-  if (res[1]!=0) res[1][1]=a00;
-  if (res[1]!=0) res[1][2]=a00;
-  if (res[1]!=0) res[1][3]=a00;
-  if (res[1]!=0) res[1][4]=a00;
-  if (res[1]!=0) res[1][5]=a00;
-  if (res[1]!=0) res[1][6]=a00;
-  if (res[1]!=0) res[1][7]=a00;
-  if (res[1]!=0) res[1][8]=a00;
-  if (res[1]!=0) res[1][9]=a00;
-  if (res[1]!=0) res[1][10]=a00;
-  if (res[1]!=0) res[1][11]=a00;
-  if (res[1]!=0) res[1][12]=a28;
-  if (res[1]!=0) res[1][13]=a00;
-  if (res[1]!=0) res[1][14]=a00;
-  if (res[1]!=0) res[1][15]=a00;
+  if (hg_res0) hg_res0[35]=a20;
+  if (hg_res1) hg_res1[0]=a00;
+  if (hg_res1) hg_res1[1]=a00;
+  if (hg_res1) hg_res1[2]=a00;
+  if (hg_res1) hg_res1[3]=a00;
+  if (hg_res1) hg_res1[4]=a00;
+  if (hg_res1) hg_res1[5]=a00;
+  if (hg_res1) hg_res1[6]=a00;
+  if (hg_res1) hg_res1[7]=a00;
+  if (hg_res1) hg_res1[8]=a00;
+  if (hg_res1) hg_res1[9]=a00;
+  if (hg_res1) hg_res1[10]=a00;
+  if (hg_res1) hg_res1[11]=a00;
+  if (hg_res1) hg_res1[12]=a28;
+  if (hg_res1) hg_res1[13]=a00;
+  if (hg_res1) hg_res1[14]=a00;
+  if (hg_res1) hg_res1[15]=a00;
   a26=(-a26);
-  if (res[1]!=0) res[1][16]=a26;
-  if (res[1]!=0) res[1][17]=a00;
-  if (res[1]!=0) res[1][18]=a30;
-  if (res[1]!=0) res[1][19]=a00;
-  if (res[1]!=0) res[1][20]=a00;
-  if (res[1]!=0) res[1][21]=a00;
+  if (hg_res1) hg_res1[16]=a26;
+  if (hg_res1) hg_res1[17]=a00;
+  if (hg_res1) hg_res1[18]=a30;
+  if (hg_res1) hg_res1[19]=a00;
+  if (hg_res1) hg_res1[20]=a00;
+  if (hg_res1) hg_res1[21]=a00;
   a25=(-a25);
-  if (res[1]!=0) res[1][22]=a25;
-  if (res[1]!=0) res[1][23]=a00;
-  if (res[1]!=0) res[1][24]=a04;
-  if (res[1]!=0) res[1][25]=a36;
-  if (res[1]!=0) res[1][26]=a00;
-  if (res[1]!=0) res[1][27]=a00;
+  if (hg_res1) hg_res1[22]=a25;
+  if (hg_res1) hg_res1[23]=a00;
+  if (hg_res1) hg_res1[24]=a04;
+  if (hg_res1) hg_res1[25]=a36;
+  if (hg_res1) hg_res1[26]=a00;
+  if (hg_res1) hg_res1[27]=a00;
   a29=(-a29);
-  if (res[1]!=0) res[1][28]=a29;
-  if (res[1]!=0) res[1][29]=a29;
-  if (res[1]!=0) res[1][30]=a19;
-  if (res[1]!=0) res[1][31]=a00;
-  if (res[1]!=0) res[1][32]=a00;
-  if (res[1]!=0) res[1][33]=a00;
+  if (hg_res1) hg_res1[28]=a29;
+  if (hg_res1) hg_res1[29]=a29;
+  if (hg_res1) hg_res1[30]=a19;
+  if (hg_res1) hg_res1[31]=a00;
+  if (hg_res1) hg_res1[32]=a00;
+  if (hg_res1) hg_res1[33]=a00;
   a31=(-a31);
-  if (res[1]!=0) res[1][34]=a31;
-  if (res[1]!=0) res[1][35]=a31;
+  if (hg_res1) hg_res1[34]=a31;
+  if (hg_res1) hg_res1[35]=a31;
   a31=casadi_fabs(a10);
   a07=casadi_fabs(a07);
   a31=casadi_fmax(a31,a07);
@@ -5108,7 +5140,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a10=casadi_fmin(a10,a23);
   a33=(a33/a31);
   a10=casadi_fmin(a10,a33);
-  if (res[2]!=0) res[2][0]=a10;
+  if (hg_res2) hg_res2[0]=a10;
   return 0;
 }
 
@@ -5190,6 +5222,30 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_gravity_regressor_work_bytes(casadi_int *s
 
 /* ur5_parallel_parallel_inverse_dynamics:(q[3],q_dot[3],x_d[3],x_d_dot[3],x_d_ddot[3],f_d[3],f_meas[3],z[3],dt,m_d,k_P,k_D,k_F,k_I)->(tau[3],tau_unsaturated[3],tau_safe[3],u[3],a[3],delta_x[3],delta_f[3],z_next[3],gain_margin,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  const casadi_real* hg_arg13 = arg[13] ? arg[13] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5205,10 +5261,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146, a147, a148, a149, a150, a151, a152, a153;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -5226,7 +5282,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=cos(a016);
   a018=(a015*a017);
   a016=sin(a016);
@@ -5505,34 +5561,34 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a114*a107);
   a118=(a110/a113);
   a101=(a101-a118);
-  a119=arg[4]? arg[4][0] : 0;
-  a120=arg[11]? arg[11][0] : 0;
-  a121=arg[3]? arg[3][0] : 0;
-  a122=arg[1]? arg[1][1] : 0;
+  a119=hg_arg4[0];
+  a120=hg_arg11[0];
+  a121=hg_arg3[0];
+  a122=hg_arg1[1];
   a123=(a103*a122);
-  a124=arg[1]? arg[1][0] : 0;
+  a124=hg_arg1[0];
   a125=(a083*a124);
   a123=(a123-a125);
-  a125=arg[1]? arg[1][2] : 0;
+  a125=hg_arg1[2];
   a126=(a102*a125);
   a123=(a123+a126);
   a121=(a121-a123);
   a121=(a120*a121);
-  a126=arg[10]? arg[10][0] : 0;
-  a127=arg[2]? arg[2][0] : 0;
+  a126=hg_arg10[0];
+  a127=hg_arg2[0];
   a127=(a127-a009);
   a128=(a126*a127);
   a121=(a121+a128);
-  a128=arg[9]? arg[9][0] : 0;
+  a128=hg_arg9[0];
   a121=(a121/a128);
   a119=(a119+a121);
-  a121=arg[12]? arg[12][0] : 0;
-  a129=arg[5]? arg[5][0] : 0;
-  a130=arg[6]? arg[6][0] : 0;
+  a121=hg_arg12[0];
+  a129=hg_arg5[0];
+  a130=hg_arg6[0];
   a129=(a129-a130);
   a131=(a121*a129);
-  a132=arg[13]? arg[13][0] : 0;
-  a133=arg[7]? arg[7][0] : 0;
+  a132=hg_arg13[0];
+  a133=hg_arg7[0];
   a134=(a132*a133);
   a131=(a131+a134);
   a131=(a131/a128);
@@ -5542,8 +5598,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a113=casadi_sq(a113);
   a134=casadi_sq(a114);
   a113=(a113+a134);
-  a134=arg[4]? arg[4][1] : 0;
-  a135=arg[3]? arg[3][1] : 0;
+  a134=hg_arg4[1];
+  a135=hg_arg3[1];
   a136=(a009*a124);
   a137=(a099*a122);
   a136=(a136+a137);
@@ -5551,17 +5607,17 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a136=(a136+a137);
   a135=(a135-a136);
   a135=(a120*a135);
-  a137=arg[2]? arg[2][1] : 0;
+  a137=hg_arg2[1];
   a137=(a137-a083);
   a138=(a126*a137);
   a135=(a135+a138);
   a135=(a135/a128);
   a134=(a134+a135);
-  a135=arg[5]? arg[5][1] : 0;
-  a138=arg[6]? arg[6][1] : 0;
+  a135=hg_arg5[1];
+  a138=hg_arg6[1];
   a135=(a135-a138);
   a139=(a121*a135);
-  a140=arg[7]? arg[7][1] : 0;
+  a140=hg_arg7[1];
   a141=(a132*a140);
   a139=(a139+a141);
   a139=(a139/a128);
@@ -5569,24 +5625,24 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a139=(a113*a134);
   a131=(a131+a139);
   a139=(a114/a117);
-  a141=arg[4]? arg[4][2] : 0;
-  a142=arg[3]? arg[3][2] : 0;
+  a141=hg_arg4[2];
+  a142=hg_arg3[2];
   a143=(a087*a122);
   a144=(a090*a125);
   a143=(a143+a144);
   a142=(a142+a143);
   a142=(a120*a142);
-  a144=arg[2]? arg[2][2] : 0;
+  a144=hg_arg2[2];
   a144=(a144-a098);
   a126=(a126*a144);
   a142=(a142+a126);
   a142=(a142/a128);
   a141=(a141+a142);
-  a142=arg[5]? arg[5][2] : 0;
-  a126=arg[6]? arg[6][2] : 0;
+  a142=hg_arg5[2];
+  a126=hg_arg6[2];
   a142=(a142-a126);
   a098=(a121*a142);
-  a145=arg[7]? arg[7][2] : 0;
+  a145=hg_arg7[2];
   a146=(a132*a145);
   a098=(a098+a146);
   a098=(a098/a128);
@@ -6277,7 +6333,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a138=(a138+a130);
   a083=(a083*a138);
   a009=(a009-a083);
-  if (res[0]!=0) res[0][0]=a009;
+  if (hg_res0) hg_res0[0]=a009;
   a103=(a103*a138);
   a099=(a099*a131);
   a103=(a103+a099);
@@ -6334,57 +6390,57 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099+a126);
   a087=(a087*a099);
   a103=(a103-a087);
-  if (res[0]!=0) res[0][1]=a103;
+  if (hg_res0) hg_res0[1]=a103;
   a102=(a102*a138);
   a094=(a094*a131);
   a102=(a102+a094);
   a090=(a090*a099);
   a102=(a102-a090);
-  if (res[0]!=0) res[0][2]=a102;
-  if (res[1]!=0) res[1][0]=a009;
-  if (res[1]!=0) res[1][1]=a103;
-  if (res[1]!=0) res[1][2]=a102;
+  if (hg_res0) hg_res0[2]=a102;
+  if (hg_res1) hg_res1[0]=a009;
+  if (hg_res1) hg_res1[1]=a103;
+  if (hg_res1) hg_res1[2]=a102;
   a102=8.7532273725555712e+01;
   a102=(a102*a124);
   a029=(a029-a102);
-  if (res[2]!=0) res[2][0]=a029;
+  if (hg_res2) hg_res2[0]=a029;
   a029=7.9317791664200868e+01;
   a029=(a029*a122);
   a000=(a000-a029);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a125);
   a022=(a022+a000);
   a022=(-a022);
-  if (res[2]!=0) res[2][2]=a022;
-  if (res[3]!=0) res[3][0]=a138;
-  if (res[3]!=0) res[3][1]=a131;
-  if (res[3]!=0) res[3][2]=a099;
-  if (res[4]!=0) res[4][0]=a119;
-  if (res[4]!=0) res[4][1]=a134;
-  if (res[4]!=0) res[4][2]=a141;
-  if (res[5]!=0) res[5][0]=a127;
-  if (res[5]!=0) res[5][1]=a137;
-  if (res[5]!=0) res[5][2]=a144;
-  if (res[6]!=0) res[6][0]=a129;
-  if (res[6]!=0) res[6][1]=a135;
-  if (res[6]!=0) res[6][2]=a142;
-  a144=arg[8]? arg[8][0] : 0;
+  if (hg_res2) hg_res2[2]=a022;
+  if (hg_res3) hg_res3[0]=a138;
+  if (hg_res3) hg_res3[1]=a131;
+  if (hg_res3) hg_res3[2]=a099;
+  if (hg_res4) hg_res4[0]=a119;
+  if (hg_res4) hg_res4[1]=a134;
+  if (hg_res4) hg_res4[2]=a141;
+  if (hg_res5) hg_res5[0]=a127;
+  if (hg_res5) hg_res5[1]=a137;
+  if (hg_res5) hg_res5[2]=a144;
+  if (hg_res6) hg_res6[0]=a129;
+  if (hg_res6) hg_res6[1]=a135;
+  if (hg_res6) hg_res6[2]=a142;
+  a144=hg_arg8[0];
   a129=(a144*a129);
   a133=(a133+a129);
-  if (res[7]!=0) res[7][0]=a133;
+  if (hg_res7) hg_res7[0]=a133;
   a135=(a144*a135);
   a140=(a140+a135);
-  if (res[7]!=0) res[7][1]=a140;
+  if (hg_res7) hg_res7[1]=a140;
   a144=(a144*a142);
   a145=(a145+a144);
-  if (res[7]!=0) res[7][2]=a145;
+  if (hg_res7) hg_res7[2]=a145;
   a120=(a120*a121);
   a128=(a128*a132);
   a120=(a120/a128);
   a128=1.;
   a120=(a120-a128);
-  if (res[8]!=0) res[8][0]=a120;
+  if (hg_res8) hg_res8[0]=a120;
   a120=casadi_fabs(a040);
   a068=casadi_fabs(a068);
   a120=casadi_fmax(a120,a068);
@@ -6407,7 +6463,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=(a116/a091);
   a108=casadi_fmin(a108,a116);
   a040=casadi_fmin(a040,a108);
-  if (res[9]!=0) res[9][0]=a040;
+  if (hg_res9) hg_res9[0]=a040;
   return 0;
 }
 
@@ -6529,16 +6585,19 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_inverse_dynamics_work_bytes(casad
 
 /* ur5_parallel_parallel_inverse_dynamics_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a03=(a00*a02);
   a01=sin(a01);
   a03=(a03-a01);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=hg_arg0[2];
   a05=cos(a04);
   a06=1.3084170000000001e-01;
   a07=9.8100000000000005e+00;
@@ -6591,10 +6650,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a05);
   a11=(a11-a06);
   a06=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a06=(a06*a05);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=4.2499999999999999e-01;
   a11=(a11*a14);
   a14=1.5987592750000865e+00;
@@ -6607,16 +6666,16 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a01);
   a11=(a11-a09);
   a09=7.9317791664200868e+01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a09=(a09*a01);
   a11=(a11-a09);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.6736345220999361e+01;
-  a09=arg[1]? arg[1][2] : 0;
+  a09=hg_arg1[2];
   a11=(a11*a09);
   a14=(a14+a11);
   a14=(-a14);
-  if (res[0]!=0) res[0][2]=a14;
+  if (hg_res0) hg_res0[2]=a14;
   return 0;
 }
 
@@ -6696,6 +6755,29 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_inverse_dynamics_safe_work_bytes(
 
 /* ur5_parallel_parallel_passivity:(q[3],q_dot[3],x_d[3],x_d_dot[3],x_d_ddot[3],f_d[3],f_meas[3],z[3],dt,k_D,lambda_1,lambda_2)->(tau[3],tau_unsaturated[3],tau_safe[3],u[3],r[3],r_dot[3],e[3],delta_x[3],delta_f[3],z_next[3],pivot_ratio) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -6711,10 +6793,10 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135, a136, a137, a138, a139, a140, a141, a142, a143;
   casadi_real a144, a145, a146, a147, a148, a149;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -6732,7 +6814,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=cos(a016);
   a018=(a015*a017);
   a016=sin(a016);
@@ -7011,23 +7093,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a101=(a114*a107);
   a118=(a110/a113);
   a101=(a101-a118);
-  a119=arg[4]? arg[4][0] : 0;
-  a120=arg[10]? arg[10][0] : 0;
-  a121=arg[3]? arg[3][0] : 0;
-  a122=arg[1]? arg[1][1] : 0;
+  a119=hg_arg4[0];
+  a120=hg_arg10[0];
+  a121=hg_arg3[0];
+  a122=hg_arg1[1];
   a123=(a103*a122);
-  a124=arg[1]? arg[1][0] : 0;
+  a124=hg_arg1[0];
   a125=(a083*a124);
   a123=(a123-a125);
-  a125=arg[1]? arg[1][2] : 0;
+  a125=hg_arg1[2];
   a126=(a102*a125);
   a123=(a123+a126);
   a126=(a121-a123);
   a126=(a120*a126);
   a119=(a119+a126);
-  a126=arg[11]? arg[11][0] : 0;
-  a127=arg[5]? arg[5][0] : 0;
-  a128=arg[6]? arg[6][0] : 0;
+  a126=hg_arg11[0];
+  a127=hg_arg5[0];
+  a128=hg_arg6[0];
   a127=(a127-a128);
   a129=(a126*a127);
   a119=(a119+a129);
@@ -7036,8 +7118,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a113=casadi_sq(a113);
   a130=casadi_sq(a114);
   a113=(a113+a130);
-  a130=arg[4]? arg[4][1] : 0;
-  a131=arg[3]? arg[3][1] : 0;
+  a130=hg_arg4[1];
+  a131=hg_arg3[1];
   a132=(a009*a124);
   a133=(a099*a122);
   a132=(a132+a133);
@@ -7046,24 +7128,24 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=(a131-a132);
   a133=(a120*a133);
   a130=(a130+a133);
-  a133=arg[5]? arg[5][1] : 0;
-  a134=arg[6]? arg[6][1] : 0;
+  a133=hg_arg5[1];
+  a134=hg_arg6[1];
   a133=(a133-a134);
   a135=(a126*a133);
   a130=(a130+a135);
   a135=(a113*a130);
   a129=(a129+a135);
   a135=(a114/a117);
-  a136=arg[4]? arg[4][2] : 0;
-  a137=arg[3]? arg[3][2] : 0;
+  a136=hg_arg4[2];
+  a137=hg_arg3[2];
   a138=(a087*a122);
   a139=(a090*a125);
   a138=(a138+a139);
   a139=(a137+a138);
   a139=(a120*a139);
   a136=(a136+a139);
-  a139=arg[5]? arg[5][2] : 0;
-  a140=arg[6]? arg[6][2] : 0;
+  a139=hg_arg5[2];
+  a140=hg_arg6[2];
   a139=(a139-a140);
   a141=(a126*a139);
   a136=(a136+a141);
@@ -7543,11 +7625,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a135*a004);
   a025=(a025+a002);
   a024=(a024-a025);
-  a025=arg[2]? arg[2][0] : 0;
+  a025=hg_arg2[0];
   a025=(a025-a009);
   a002=(a120*a025);
   a121=(a121+a002);
-  a002=arg[7]? arg[7][0] : 0;
+  a002=hg_arg7[0];
   a018=(a126*a002);
   a121=(a121+a018);
   a024=(a024*a121);
@@ -7588,11 +7670,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=(a135*a038);
   a079=(a079+a015);
   a077=(a077-a079);
-  a079=arg[2]? arg[2][1] : 0;
+  a079=hg_arg2[1];
   a079=(a079-a083);
   a015=(a120*a079);
   a131=(a131+a015);
-  a015=arg[7]? arg[7][1] : 0;
+  a015=hg_arg7[1];
   a008=(a126*a015);
   a131=(a131+a008);
   a077=(a077*a131);
@@ -7651,11 +7733,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=(a135*a082);
   a101=(a101-a086);
   a041=(a041-a101);
-  a101=arg[2]? arg[2][2] : 0;
+  a101=hg_arg2[2];
   a101=(a101-a098);
   a120=(a120*a101);
   a137=(a137+a120);
-  a120=arg[7]? arg[7][2] : 0;
+  a120=hg_arg7[2];
   a126=(a126*a120);
   a137=(a137+a126);
   a041=(a041*a137);
@@ -7719,7 +7801,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=(a043*a022);
   a141=(a141-a043);
   a129=(a129+a141);
-  a141=arg[9]? arg[9][0] : 0;
+  a141=hg_arg9[0];
   a132=(a132-a131);
   a043=(a141*a132);
   a129=(a129-a043);
@@ -7781,7 +7863,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a134=(a134+a128);
   a083=(a083*a134);
   a009=(a009-a083);
-  if (res[0]!=0) res[0][0]=a009;
+  if (hg_res0) hg_res0[0]=a009;
   a103=(a103*a134);
   a099=(a099*a129);
   a103=(a103+a099);
@@ -7841,58 +7923,58 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a099=(a099+a140);
   a087=(a087*a099);
   a103=(a103-a087);
-  if (res[0]!=0) res[0][1]=a103;
+  if (hg_res0) hg_res0[1]=a103;
   a102=(a102*a134);
   a094=(a094*a129);
   a102=(a102+a094);
   a090=(a090*a099);
   a102=(a102-a090);
-  if (res[0]!=0) res[0][2]=a102;
-  if (res[1]!=0) res[1][0]=a009;
-  if (res[1]!=0) res[1][1]=a103;
-  if (res[1]!=0) res[1][2]=a102;
+  if (hg_res0) hg_res0[2]=a102;
+  if (hg_res1) hg_res1[0]=a009;
+  if (hg_res1) hg_res1[1]=a103;
+  if (hg_res1) hg_res1[2]=a102;
   a102=8.7532273725555712e+01;
   a102=(a102*a124);
   a113=(a113-a102);
-  if (res[2]!=0) res[2][0]=a113;
+  if (hg_res2) hg_res2[0]=a113;
   a113=7.9317791664200868e+01;
   a113=(a113*a122);
   a000=(a000-a113);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a125);
   a022=(a022+a000);
   a022=(-a022);
-  if (res[2]!=0) res[2][2]=a022;
-  if (res[3]!=0) res[3][0]=a134;
-  if (res[3]!=0) res[3][1]=a129;
-  if (res[3]!=0) res[3][2]=a099;
-  if (res[4]!=0) res[4][0]=a121;
-  if (res[4]!=0) res[4][1]=a131;
-  if (res[4]!=0) res[4][2]=a137;
-  if (res[5]!=0) res[5][0]=a119;
-  if (res[5]!=0) res[5][1]=a130;
-  if (res[5]!=0) res[5][2]=a136;
-  if (res[6]!=0) res[6][0]=a123;
-  if (res[6]!=0) res[6][1]=a132;
+  if (hg_res2) hg_res2[2]=a022;
+  if (hg_res3) hg_res3[0]=a134;
+  if (hg_res3) hg_res3[1]=a129;
+  if (hg_res3) hg_res3[2]=a099;
+  if (hg_res4) hg_res4[0]=a121;
+  if (hg_res4) hg_res4[1]=a131;
+  if (hg_res4) hg_res4[2]=a137;
+  if (hg_res5) hg_res5[0]=a119;
+  if (hg_res5) hg_res5[1]=a130;
+  if (hg_res5) hg_res5[2]=a136;
+  if (hg_res6) hg_res6[0]=a123;
+  if (hg_res6) hg_res6[1]=a132;
   a138=(-a138);
-  if (res[6]!=0) res[6][2]=a138;
-  if (res[7]!=0) res[7][0]=a025;
-  if (res[7]!=0) res[7][1]=a079;
-  if (res[7]!=0) res[7][2]=a101;
-  if (res[8]!=0) res[8][0]=a127;
-  if (res[8]!=0) res[8][1]=a133;
-  if (res[8]!=0) res[8][2]=a139;
-  a101=arg[8]? arg[8][0] : 0;
+  if (hg_res6) hg_res6[2]=a138;
+  if (hg_res7) hg_res7[0]=a025;
+  if (hg_res7) hg_res7[1]=a079;
+  if (hg_res7) hg_res7[2]=a101;
+  if (hg_res8) hg_res8[0]=a127;
+  if (hg_res8) hg_res8[1]=a133;
+  if (hg_res8) hg_res8[2]=a139;
+  a101=hg_arg8[0];
   a127=(a101*a127);
   a002=(a002+a127);
-  if (res[9]!=0) res[9][0]=a002;
+  if (hg_res9) hg_res9[0]=a002;
   a133=(a101*a133);
   a015=(a015+a133);
-  if (res[9]!=0) res[9][1]=a015;
+  if (hg_res9) hg_res9[1]=a015;
   a101=(a101*a139);
   a120=(a120+a101);
-  if (res[9]!=0) res[9][2]=a120;
+  if (hg_res9) hg_res9[2]=a120;
   a120=casadi_fabs(a040);
   a068=casadi_fabs(a068);
   a120=casadi_fmax(a120,a068);
@@ -7915,7 +7997,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=(a116/a091);
   a108=casadi_fmin(a108,a116);
   a040=casadi_fmin(a040,a108);
-  if (res[10]!=0) res[10][0]=a040;
+  if (hg_res10) hg_res10[0]=a040;
   return 0;
 }
 
@@ -8035,16 +8117,19 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_passivity_work_bytes(casadi_int *
 
 /* ur5_parallel_parallel_passivity_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a03=(a00*a02);
   a01=sin(a01);
   a03=(a03-a01);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=hg_arg0[2];
   a05=cos(a04);
   a06=1.3084170000000001e-01;
   a07=9.8100000000000005e+00;
@@ -8097,10 +8182,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a05);
   a11=(a11-a06);
   a06=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a06=(a06*a05);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=4.2499999999999999e-01;
   a11=(a11*a14);
   a14=1.5987592750000865e+00;
@@ -8113,16 +8198,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a01);
   a11=(a11-a09);
   a09=7.9317791664200868e+01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a09=(a09*a01);
   a11=(a11-a09);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.6736345220999361e+01;
-  a09=arg[1]? arg[1][2] : 0;
+  a09=hg_arg1[2];
   a11=(a11*a09);
   a14=(a14+a11);
   a14=(-a14);
-  if (res[0]!=0) res[0][2]=a14;
+  if (hg_res0) hg_res0[2]=a14;
   return 0;
 }
 
@@ -8202,6 +8287,31 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_passivity_safe_work_bytes(casadi_
 
 /* ur5_parallel_parallel_passivity_adaptive:(q[3],q_dot[3],x_d[3],x_d_dot[3],x_d_ddot[3],f_d[3],f_meas[3],z[33],dt,k_D,lambda_1,lambda_2,Gamma[30x30])->(tau[3],tau_unsaturated[3],tau_safe[3],u[3],r[3],r_dot[3],e[3],delta_x[3],delta_f[3],z_next[33],pivot_ratio,pi_hat_dot[30]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
+  casadi_real* hg_res11 = res[11];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -8250,10 +8360,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a528, a529, a530, a531, a532, a533, a534, a535, a536, a537, a538, a539;
   casadi_real a540;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -8271,7 +8381,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=cos(a016);
   a018=(a015*a017);
   a016=sin(a016);
@@ -8288,10 +8398,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=(a020*a021);
   a018=(a018+a021);
   a009=(a009+a018);
-  a021=arg[4]? arg[4][1] : 0;
-  a022=arg[10]? arg[10][0] : 0;
-  a023=arg[3]? arg[3][1] : 0;
-  a024=arg[1]? arg[1][0] : 0;
+  a021=hg_arg4[1];
+  a022=hg_arg10[0];
+  a023=hg_arg3[1];
+  a024=hg_arg1[0];
   a025=(a009*a024);
   a026=8.9159000000000002e-02;
   a027=(a000*a014);
@@ -8309,19 +8419,19 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027+a028);
   a026=(a027-a026);
   a029=(a001*a026);
-  a030=arg[1]? arg[1][1] : 0;
+  a030=hg_arg1[1];
   a031=(a029*a030);
   a025=(a025+a031);
   a031=(a001*a028);
-  a032=arg[1]? arg[1][2] : 0;
+  a032=hg_arg1[2];
   a033=(a031*a032);
   a025=(a025+a033);
   a033=(a023-a025);
   a033=(a022*a033);
   a021=(a021+a033);
-  a033=arg[11]? arg[11][0] : 0;
-  a034=arg[5]? arg[5][1] : 0;
-  a035=arg[6]? arg[6][1] : 0;
+  a033=hg_arg11[0];
+  a034=hg_arg5[1];
+  a035=hg_arg6[1];
   a034=(a034-a035);
   a036=(a033*a034);
   a021=(a021+a036);
@@ -8366,7 +8476,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a037);
   a043=(a043-a044);
   a039=(a039+a043);
-  a044=arg[2]? arg[2][1] : 0;
+  a044=hg_arg2[1];
   a037=(a011*a002);
   a008=(a010*a002);
   a015=(a001*a007);
@@ -8389,16 +8499,16 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044-a008);
   a046=(a022*a044);
   a023=(a023+a046);
-  a046=arg[7]? arg[7][1] : 0;
+  a046=hg_arg7[1];
   a047=(a033*a046);
   a023=(a023+a047);
   a047=(a009*a023);
-  a048=arg[3]? arg[3][0] : 0;
-  a049=arg[2]? arg[2][0] : 0;
+  a048=hg_arg3[0];
+  a049=hg_arg2[0];
   a049=(a049-a009);
   a050=(a022*a049);
   a050=(a048+a050);
-  a051=arg[7]? arg[7][0] : 0;
+  a051=hg_arg7[0];
   a052=(a033*a051);
   a050=(a050+a052);
   a052=(a008*a050);
@@ -8423,12 +8533,12 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a012=(a009+a012);
   a059=(a002*a012);
   a058=(a058+a059);
-  a059=arg[3]? arg[3][2] : 0;
-  a060=arg[2]? arg[2][2] : 0;
+  a059=hg_arg3[2];
+  a060=hg_arg2[2];
   a060=(a060-a027);
   a027=(a022*a060);
   a027=(a059+a027);
-  a061=arg[7]? arg[7][2] : 0;
+  a061=hg_arg7[2];
   a062=(a033*a061);
   a027=(a027+a062);
   a062=(a058*a027);
@@ -8523,7 +8633,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=(a073+a074);
   a073=(a021-a073);
   a074=(a009*a073);
-  a077=arg[4]? arg[4][0] : 0;
+  a077=hg_arg4[0];
   a078=(a056*a030);
   a079=(a008*a024);
   a078=(a078-a079);
@@ -8532,8 +8642,8 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a048=(a048-a078);
   a048=(a022*a048);
   a077=(a077+a048);
-  a048=arg[5]? arg[5][0] : 0;
-  a079=arg[6]? arg[6][0] : 0;
+  a048=hg_arg5[0];
+  a079=hg_arg6[0];
   a048=(a048-a079);
   a080=(a033*a048);
   a077=(a077+a080);
@@ -8586,15 +8696,15 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a056*a020);
   a076=(a029*a073);
   a028=(a028+a076);
-  a076=arg[4]? arg[4][2] : 0;
+  a076=hg_arg4[2];
   a026=(a058*a030);
   a075=(a067*a032);
   a026=(a026+a075);
   a059=(a059+a026);
   a022=(a022*a059);
   a076=(a076+a022);
-  a022=arg[5]? arg[5][2] : 0;
-  a059=arg[6]? arg[6][2] : 0;
+  a022=hg_arg5[2];
+  a059=hg_arg6[2];
   a022=(a022-a059);
   a033=(a033*a022);
   a076=(a076+a033);
@@ -8663,7 +8773,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a045=(a045+a018);
   a018=(a031*a073);
   a045=(a045-a018);
-  a018=arg[7]? arg[7][12] : 0;
+  a018=hg_arg7[12];
   a038=(a045*a018);
   a043=9.8100000000000005e+00;
   a001=(a043*a014);
@@ -8757,7 +8867,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a098=(a098+a099);
   a099=(a031*a097);
   a098=(a098-a099);
-  a099=arg[7]? arg[7][13] : 0;
+  a099=hg_arg7[13];
   a100=(a098*a099);
   a038=(a038+a100);
   a100=(a014*a012);
@@ -8832,7 +8942,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a113=(a113+a114);
   a114=(a031*a112);
   a113=(a113-a114);
-  a114=arg[7]? arg[7][14] : 0;
+  a114=hg_arg7[14];
   a115=(a113*a114);
   a038=(a038+a115);
   a115=(a043*a014);
@@ -8929,7 +9039,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a127+a128);
   a128=(a031*a126);
   a127=(a127-a128);
-  a128=arg[7]? arg[7][15] : 0;
+  a128=hg_arg7[15];
   a129=(a127*a128);
   a038=(a038+a129);
   a102=(a012*a102);
@@ -8976,7 +9086,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a091+a084);
   a084=(a031*a095);
   a091=(a091-a084);
-  a084=arg[7]? arg[7][16] : 0;
+  a084=hg_arg7[16];
   a080=(a091*a084);
   a038=(a038+a080);
   a080=(a012*a118);
@@ -9013,7 +9123,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a130+a132);
   a132=(a031*a129);
   a130=(a130-a132);
-  a132=arg[7]? arg[7][17] : 0;
+  a132=hg_arg7[17];
   a133=(a130*a132);
   a038=(a038+a133);
   a133=(a012*a105);
@@ -9055,7 +9165,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a136=(a136+a137);
   a137=(a031*a135);
   a136=(a136-a137);
-  a137=arg[7]? arg[7][18] : 0;
+  a137=hg_arg7[18];
   a138=(a136*a137);
   a038=(a038+a138);
   a138=(a081*a105);
@@ -9083,7 +9193,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a141=(a141-a142);
   a142=(a031*a140);
   a141=(a141-a142);
-  a142=arg[7]? arg[7][19] : 0;
+  a142=hg_arg7[19];
   a143=(a141*a142);
   a038=(a038+a143);
   a124=(a100*a124);
@@ -9134,7 +9244,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=(a118-a143);
   a143=(a031*a121);
   a118=(a118-a143);
-  a143=arg[7]? arg[7][20] : 0;
+  a143=hg_arg7[20];
   a144=(a118*a143);
   a038=(a038+a144);
   a144=(a081*a117);
@@ -9176,7 +9286,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145+a146);
   a146=(a031*a105);
   a145=(a145-a146);
-  a146=arg[7]? arg[7][21] : 0;
+  a146=hg_arg7[21];
   a147=(a145*a146);
   a038=(a038+a147);
   a117=(a100*a117);
@@ -9213,7 +9323,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a120+a147);
   a147=(a031*a096);
   a120=(a120-a147);
-  a147=arg[7]? arg[7][22] : 0;
+  a147=hg_arg7[22];
   a148=(a120*a147);
   a038=(a038+a148);
   a148=(a017*a043);
@@ -9512,7 +9622,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a182=(a182+a183);
   a183=(a031*a181);
   a182=(a182+a183);
-  a183=arg[7]? arg[7][23] : 0;
+  a183=hg_arg7[23];
   a184=(a182*a183);
   a038=(a038+a184);
   a184=(a016*a116);
@@ -9619,7 +9729,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a197=(a197+a195);
   a195=(a031*a192);
   a197=(a197+a195);
-  a195=arg[7]? arg[7][24] : 0;
+  a195=hg_arg7[24];
   a198=(a197*a195);
   a038=(a038+a198);
   a198=(a148*a020);
@@ -9746,7 +9856,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a042+a175);
   a175=(a031*a168);
   a042=(a042+a175);
-  a175=arg[7]? arg[7][25] : 0;
+  a175=hg_arg7[25];
   a174=(a042*a175);
   a038=(a038+a174);
   a152=(a015*a152);
@@ -9825,7 +9935,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a176+a019);
   a019=(a031*a005);
   a176=(a176+a019);
-  a019=arg[7]? arg[7][26] : 0;
+  a019=hg_arg7[26];
   a170=(a176*a019);
   a038=(a038+a170);
   a170=(a015*a159);
@@ -9863,7 +9973,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a177+a172);
   a172=(a031*a180);
   a177=(a177-a172);
-  a172=arg[7]? arg[7][27] : 0;
+  a172=hg_arg7[27];
   a033=(a177*a172);
   a038=(a038+a033);
   a033=(a082*a187);
@@ -9906,7 +10016,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a165=(a165+a089);
   a089=(a031*a088);
   a165=(a165+a089);
-  a089=arg[7]? arg[7][28] : 0;
+  a089=hg_arg7[28];
   a166=(a165*a089);
   a038=(a038+a166);
   a166=(a081*a187);
@@ -9935,7 +10045,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=(a164-a160);
   a160=(a031*a047);
   a164=(a164+a160);
-  a160=arg[7]? arg[7][29] : 0;
+  a160=hg_arg7[29];
   a162=(a164*a160);
   a038=(a038+a162);
   a015=(a015*a101);
@@ -9987,7 +10097,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a082);
   a082=(a031*a161);
   a083=(a083+a082);
-  a082=arg[7]? arg[7][30] : 0;
+  a082=hg_arg7[30];
   a122=(a083*a082);
   a038=(a038+a122);
   a122=(a081*a186);
@@ -10030,7 +10140,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a081+a090);
   a090=(a031*a093);
   a081=(a081+a090);
-  a090=arg[7]? arg[7][31] : 0;
+  a090=hg_arg7[31];
   a028=(a081*a090);
   a038=(a038+a028);
   a186=(a100*a186);
@@ -10068,10 +10178,10 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a054+a055);
   a055=(a031*a100);
   a054=(a054+a055);
-  a055=arg[7]? arg[7][32] : 0;
+  a055=hg_arg7[32];
   a068=(a054*a055);
   a038=(a038+a068);
-  a068=arg[9]? arg[9][0] : 0;
+  a068=hg_arg9[0];
   a025=(a025-a023);
   a064=(a068*a025);
   a038=(a038-a064);
@@ -10229,7 +10339,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037+a079);
   a079=(a008*a037);
   a035=(a035-a079);
-  if (res[0]!=0) res[0][0]=a035;
+  if (hg_res0) hg_res0[0]=a035;
   a079=(a056*a037);
   a186=(a029*a038);
   a079=(a079+a186);
@@ -10343,16 +10453,16 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002+a059);
   a059=(a058*a002);
   a079=(a079-a059);
-  if (res[0]!=0) res[0][1]=a079;
+  if (hg_res0) hg_res0[1]=a079;
   a059=(a065*a037);
   a068=(a031*a038);
   a059=(a059+a068);
   a068=(a067*a002);
   a059=(a059-a068);
-  if (res[0]!=0) res[0][2]=a059;
-  if (res[1]!=0) res[1][0]=a035;
-  if (res[1]!=0) res[1][1]=a079;
-  if (res[1]!=0) res[1][2]=a059;
+  if (hg_res0) hg_res0[2]=a059;
+  if (hg_res1) hg_res1[0]=a035;
+  if (hg_res1) hg_res1[1]=a079;
+  if (hg_res1) hg_res1[2]=a059;
   a059=1.3084170000000001e-01;
   a079=(a059*a148);
   a035=(a017*a079);
@@ -10391,7 +10501,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a100=8.7532273725555712e+01;
   a100=(a100*a024);
   a035=(a035-a100);
-  if (res[2]!=0) res[2][0]=a035;
+  if (hg_res2) hg_res2[0]=a035;
   a093=(a000*a093);
   a035=1.5987592750000865e+00;
   a148=(a035*a148);
@@ -10405,44 +10515,44 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=7.9317791664200868e+01;
   a001=(a001*a030);
   a093=(a093-a001);
-  if (res[2]!=0) res[2][1]=a093;
+  if (hg_res2) hg_res2[1]=a093;
   a093=1.6736345220999361e+01;
   a093=(a093*a032);
   a148=(a148+a093);
   a148=(-a148);
-  if (res[2]!=0) res[2][2]=a148;
-  if (res[3]!=0) res[3][0]=a037;
-  if (res[3]!=0) res[3][1]=a038;
-  if (res[3]!=0) res[3][2]=a002;
-  if (res[4]!=0) res[4][0]=a050;
-  if (res[4]!=0) res[4][1]=a023;
-  if (res[4]!=0) res[4][2]=a027;
-  if (res[5]!=0) res[5][0]=a077;
-  if (res[5]!=0) res[5][1]=a021;
-  if (res[5]!=0) res[5][2]=a076;
-  if (res[6]!=0) res[6][0]=a078;
-  if (res[6]!=0) res[6][1]=a025;
+  if (hg_res2) hg_res2[2]=a148;
+  if (hg_res3) hg_res3[0]=a037;
+  if (hg_res3) hg_res3[1]=a038;
+  if (hg_res3) hg_res3[2]=a002;
+  if (hg_res4) hg_res4[0]=a050;
+  if (hg_res4) hg_res4[1]=a023;
+  if (hg_res4) hg_res4[2]=a027;
+  if (hg_res5) hg_res5[0]=a077;
+  if (hg_res5) hg_res5[1]=a021;
+  if (hg_res5) hg_res5[2]=a076;
+  if (hg_res6) hg_res6[0]=a078;
+  if (hg_res6) hg_res6[1]=a025;
   a076=(-a026);
-  if (res[6]!=0) res[6][2]=a076;
-  if (res[7]!=0) res[7][0]=a049;
-  if (res[7]!=0) res[7][1]=a044;
-  if (res[7]!=0) res[7][2]=a060;
-  if (res[8]!=0) res[8][0]=a048;
-  if (res[8]!=0) res[8][1]=a034;
-  if (res[8]!=0) res[8][2]=a022;
-  a060=arg[8]? arg[8][0] : 0;
+  if (hg_res6) hg_res6[2]=a076;
+  if (hg_res7) hg_res7[0]=a049;
+  if (hg_res7) hg_res7[1]=a044;
+  if (hg_res7) hg_res7[2]=a060;
+  if (hg_res8) hg_res8[0]=a048;
+  if (hg_res8) hg_res8[1]=a034;
+  if (hg_res8) hg_res8[2]=a022;
+  a060=hg_arg8[0];
   a048=(a060*a048);
   a051=(a051+a048);
-  if (res[9]!=0) res[9][0]=a051;
+  if (hg_res9) hg_res9[0]=a051;
   a034=(a060*a034);
   a046=(a046+a034);
-  if (res[9]!=0) res[9][1]=a046;
+  if (hg_res9) hg_res9[1]=a046;
   a022=(a060*a022);
   a061=(a061+a022);
-  if (res[9]!=0) res[9][2]=a061;
-  a061=arg[7]? arg[7][3] : 0;
-  a022=arg[12]? arg[12][9] : 0;
-  a046=arg[12]? arg[12][0] : 0;
+  if (hg_res9) hg_res9[2]=a061;
+  a061=hg_arg7[3];
+  a022=hg_arg12[9];
+  a046=hg_arg12[0];
   a046=casadi_fmax(a046,a053);
   a046=sqrt(a046);
   a022=(a022/a046);
@@ -10451,14 +10561,14 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a064=(a064+a045);
   a073=(a073*a026);
   a064=(a064-a073);
-  a073=arg[12]? arg[12][279] : 0;
+  a073=hg_arg12[279];
   a045=casadi_sq(a022);
-  a034=arg[12]? arg[12][39] : 0;
-  a051=arg[12]? arg[12][1] : 0;
+  a034=hg_arg12[39];
+  a051=hg_arg12[1];
   a051=(a051/a046);
   a048=(a022*a051);
   a034=(a034-a048);
-  a048=arg[12]? arg[12][31] : 0;
+  a048=hg_arg12[31];
   a044=casadi_sq(a051);
   a048=(a048-a044);
   a048=casadi_fmax(a048,a053);
@@ -10466,18 +10576,18 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034/a048);
   a044=casadi_sq(a034);
   a045=(a045+a044);
-  a044=arg[12]? arg[12][69] : 0;
-  a049=arg[12]? arg[12][2] : 0;
+  a044=hg_arg12[69];
+  a049=hg_arg12[2];
   a049=(a049/a046);
   a076=(a022*a049);
-  a021=arg[12]? arg[12][32] : 0;
+  a021=hg_arg12[32];
   a077=(a049*a051);
   a021=(a021-a077);
   a021=(a021/a048);
   a077=(a034*a021);
   a076=(a076+a077);
   a044=(a044-a076);
-  a076=arg[12]? arg[12][62] : 0;
+  a076=hg_arg12[62];
   a077=casadi_sq(a049);
   a027=casadi_sq(a021);
   a077=(a077+a027);
@@ -10487,17 +10597,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044/a076);
   a077=casadi_sq(a044);
   a045=(a045+a077);
-  a077=arg[12]? arg[12][99] : 0;
-  a027=arg[12]? arg[12][3] : 0;
+  a077=hg_arg12[99];
+  a027=hg_arg12[3];
   a027=(a027/a046);
   a023=(a022*a027);
-  a050=arg[12]? arg[12][33] : 0;
+  a050=hg_arg12[33];
   a002=(a027*a051);
   a050=(a050-a002);
   a050=(a050/a048);
   a002=(a034*a050);
   a023=(a023+a002);
-  a002=arg[12]? arg[12][63] : 0;
+  a002=hg_arg12[63];
   a038=(a027*a049);
   a037=(a050*a021);
   a038=(a038+a037);
@@ -10506,7 +10616,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(a044*a002);
   a023=(a023+a038);
   a077=(a077-a023);
-  a023=arg[12]? arg[12][93] : 0;
+  a023=hg_arg12[93];
   a038=casadi_sq(a027);
   a037=casadi_sq(a050);
   a038=(a038+a037);
@@ -10518,17 +10628,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a077=(a077/a023);
   a038=casadi_sq(a077);
   a045=(a045+a038);
-  a038=arg[12]? arg[12][129] : 0;
-  a037=arg[12]? arg[12][4] : 0;
+  a038=hg_arg12[129];
+  a037=hg_arg12[4];
   a037=(a037/a046);
   a148=(a022*a037);
-  a093=arg[12]? arg[12][34] : 0;
+  a093=hg_arg12[34];
   a032=(a037*a051);
   a093=(a093-a032);
   a093=(a093/a048);
   a032=(a034*a093);
   a148=(a148+a032);
-  a032=arg[12]? arg[12][64] : 0;
+  a032=hg_arg12[64];
   a001=(a037*a049);
   a030=(a093*a021);
   a001=(a001+a030);
@@ -10536,7 +10646,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032/a076);
   a001=(a044*a032);
   a148=(a148+a001);
-  a001=arg[12]? arg[12][94] : 0;
+  a001=hg_arg12[94];
   a030=(a037*a027);
   a024=(a093*a050);
   a030=(a030+a024);
@@ -10547,7 +10657,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a030=(a077*a001);
   a148=(a148+a030);
   a038=(a038-a148);
-  a148=arg[12]? arg[12][124] : 0;
+  a148=hg_arg12[124];
   a030=casadi_sq(a037);
   a024=casadi_sq(a093);
   a030=(a030+a024);
@@ -10561,17 +10671,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(a038/a148);
   a030=casadi_sq(a038);
   a045=(a045+a030);
-  a030=arg[12]? arg[12][159] : 0;
-  a024=arg[12]? arg[12][5] : 0;
+  a030=hg_arg12[159];
+  a024=hg_arg12[5];
   a024=(a024/a046);
   a059=(a022*a024);
-  a068=arg[12]? arg[12][35] : 0;
+  a068=hg_arg12[35];
   a079=(a024*a051);
   a068=(a068-a079);
   a068=(a068/a048);
   a079=(a034*a068);
   a059=(a059+a079);
-  a079=arg[12]? arg[12][65] : 0;
+  a079=hg_arg12[65];
   a161=(a024*a049);
   a047=(a068*a021);
   a161=(a161+a047);
@@ -10579,7 +10689,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a079=(a079/a076);
   a161=(a044*a079);
   a059=(a059+a161);
-  a161=arg[12]? arg[12][95] : 0;
+  a161=hg_arg12[95];
   a047=(a024*a027);
   a088=(a068*a050);
   a047=(a047+a088);
@@ -10589,7 +10699,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a161/a023);
   a047=(a077*a161);
   a059=(a059+a047);
-  a047=arg[12]? arg[12][125] : 0;
+  a047=hg_arg12[125];
   a088=(a024*a037);
   a178=(a068*a093);
   a088=(a088+a178);
@@ -10602,7 +10712,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a038*a047);
   a059=(a059+a088);
   a030=(a030-a059);
-  a059=arg[12]? arg[12][155] : 0;
+  a059=hg_arg12[155];
   a088=casadi_sq(a024);
   a178=casadi_sq(a068);
   a088=(a088+a178);
@@ -10618,17 +10728,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a030=(a030/a059);
   a088=casadi_sq(a030);
   a045=(a045+a088);
-  a088=arg[12]? arg[12][189] : 0;
-  a178=arg[12]? arg[12][6] : 0;
+  a088=hg_arg12[189];
+  a178=hg_arg12[6];
   a178=(a178/a046);
   a005=(a022*a178);
-  a168=arg[12]? arg[12][36] : 0;
+  a168=hg_arg12[36];
   a192=(a178*a051);
   a168=(a168-a192);
   a168=(a168/a048);
   a192=(a034*a168);
   a005=(a005+a192);
-  a192=arg[12]? arg[12][66] : 0;
+  a192=hg_arg12[66];
   a181=(a178*a049);
   a094=(a168*a021);
   a181=(a181+a094);
@@ -10636,7 +10746,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a192=(a192/a076);
   a181=(a044*a192);
   a005=(a005+a181);
-  a181=arg[12]? arg[12][96] : 0;
+  a181=hg_arg12[96];
   a094=(a178*a027);
   a110=(a168*a050);
   a094=(a094+a110);
@@ -10646,7 +10756,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=(a181/a023);
   a094=(a077*a181);
   a005=(a005+a094);
-  a094=arg[12]? arg[12][126] : 0;
+  a094=hg_arg12[126];
   a110=(a178*a037);
   a124=(a168*a093);
   a110=(a110+a124);
@@ -10658,7 +10768,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a094=(a094/a148);
   a110=(a038*a094);
   a005=(a005+a110);
-  a110=arg[12]? arg[12][156] : 0;
+  a110=hg_arg12[156];
   a124=(a178*a024);
   a139=(a168*a068);
   a124=(a124+a139);
@@ -10673,7 +10783,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=(a030*a110);
   a005=(a005+a124);
   a088=(a088-a005);
-  a005=arg[12]? arg[12][186] : 0;
+  a005=hg_arg12[186];
   a124=casadi_sq(a178);
   a139=casadi_sq(a168);
   a124=(a124+a139);
@@ -10691,17 +10801,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a088/a005);
   a124=casadi_sq(a088);
   a045=(a045+a124);
-  a124=arg[12]? arg[12][219] : 0;
-  a139=arg[12]? arg[12][7] : 0;
+  a124=hg_arg12[219];
+  a139=hg_arg12[7];
   a139=(a139/a046);
   a134=(a022*a139);
-  a131=arg[12]? arg[12][37] : 0;
+  a131=hg_arg12[37];
   a108=(a139*a051);
   a131=(a131-a108);
   a131=(a131/a048);
   a108=(a034*a131);
   a134=(a134+a108);
-  a108=arg[12]? arg[12][67] : 0;
+  a108=hg_arg12[67];
   a123=(a139*a049);
   a111=(a131*a021);
   a123=(a123+a111);
@@ -10709,7 +10819,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a108=(a108/a076);
   a123=(a044*a108);
   a134=(a134+a123);
-  a123=arg[12]? arg[12][97] : 0;
+  a123=hg_arg12[97];
   a111=(a139*a027);
   a092=(a131*a050);
   a111=(a111+a092);
@@ -10719,7 +10829,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123/a023);
   a111=(a077*a123);
   a134=(a134+a111);
-  a111=arg[12]? arg[12][127] : 0;
+  a111=hg_arg12[127];
   a092=(a139*a037);
   a186=(a131*a093);
   a092=(a092+a186);
@@ -10731,7 +10841,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111/a148);
   a092=(a038*a111);
   a134=(a134+a092);
-  a092=arg[12]? arg[12][157] : 0;
+  a092=hg_arg12[157];
   a186=(a139*a024);
   a072=(a131*a068);
   a186=(a186+a072);
@@ -10745,7 +10855,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a092/a059);
   a186=(a030*a092);
   a134=(a134+a186);
-  a186=arg[12]? arg[12][187] : 0;
+  a186=hg_arg12[187];
   a072=(a139*a178);
   a196=(a131*a168);
   a072=(a072+a196);
@@ -10762,7 +10872,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a072=(a088*a186);
   a134=(a134+a072);
   a124=(a124-a134);
-  a134=arg[12]? arg[12][217] : 0;
+  a134=hg_arg12[217];
   a072=casadi_sq(a139);
   a196=casadi_sq(a131);
   a072=(a072+a196);
@@ -10782,17 +10892,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=(a124/a134);
   a072=casadi_sq(a124);
   a045=(a045+a072);
-  a072=arg[12]? arg[12][249] : 0;
-  a196=arg[12]? arg[12][8] : 0;
+  a072=hg_arg12[249];
+  a196=hg_arg12[8];
   a196=(a196/a046);
   a194=(a022*a196);
-  a191=arg[12]? arg[12][38] : 0;
+  a191=hg_arg12[38];
   a020=(a196*a051);
   a191=(a191-a020);
   a191=(a191/a048);
   a020=(a034*a191);
   a194=(a194+a020);
-  a020=arg[12]? arg[12][68] : 0;
+  a020=hg_arg12[68];
   a188=(a196*a049);
   a107=(a191*a021);
   a188=(a188+a107);
@@ -10800,7 +10910,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a020=(a020/a076);
   a188=(a044*a020);
   a194=(a194+a188);
-  a188=arg[12]? arg[12][98] : 0;
+  a188=hg_arg12[98];
   a107=(a196*a027);
   a189=(a191*a050);
   a107=(a107+a189);
@@ -10810,7 +10920,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=(a188/a023);
   a107=(a077*a188);
   a194=(a194+a107);
-  a107=arg[12]? arg[12][128] : 0;
+  a107=hg_arg12[128];
   a189=(a196*a037);
   a184=(a191*a093);
   a189=(a189+a184);
@@ -10822,7 +10932,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a107=(a107/a148);
   a189=(a038*a107);
   a194=(a194+a189);
-  a189=arg[12]? arg[12][158] : 0;
+  a189=hg_arg12[158];
   a184=(a196*a024);
   a101=(a191*a068);
   a184=(a184+a101);
@@ -10836,7 +10946,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a189/a059);
   a184=(a030*a189);
   a194=(a194+a184);
-  a184=arg[12]? arg[12][188] : 0;
+  a184=hg_arg12[188];
   a101=(a196*a178);
   a028=(a191*a168);
   a101=(a101+a028);
@@ -10852,7 +10962,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a184=(a184/a005);
   a101=(a088*a184);
   a194=(a194+a101);
-  a101=arg[12]? arg[12][218] : 0;
+  a101=hg_arg12[218];
   a028=(a196*a139);
   a190=(a191*a131);
   a028=(a028+a190);
@@ -10871,7 +10981,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a028=(a124*a101);
   a194=(a194+a028);
   a072=(a072-a194);
-  a194=arg[12]? arg[12][248] : 0;
+  a194=hg_arg12[248];
   a028=casadi_sq(a196);
   a190=casadi_sq(a191);
   a028=(a028+a190);
@@ -10897,17 +11007,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=casadi_fmax(a073,a053);
   a073=sqrt(a073);
   a064=(a064/a073);
-  a045=arg[12]? arg[12][280] : 0;
-  a028=arg[12]? arg[12][10] : 0;
+  a045=hg_arg12[280];
+  a028=hg_arg12[10];
   a028=(a028/a046);
   a190=(a028*a022);
-  a187=arg[12]? arg[12][40] : 0;
+  a187=hg_arg12[40];
   a199=(a028*a051);
   a187=(a187-a199);
   a187=(a187/a048);
   a199=(a187*a034);
   a190=(a190+a199);
-  a199=arg[12]? arg[12][70] : 0;
+  a199=hg_arg12[70];
   a085=(a028*a049);
   a163=(a187*a021);
   a085=(a085+a163);
@@ -10915,7 +11025,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a199=(a199/a076);
   a085=(a199*a044);
   a190=(a190+a085);
-  a085=arg[12]? arg[12][100] : 0;
+  a085=hg_arg12[100];
   a163=(a028*a027);
   a156=(a187*a050);
   a163=(a163+a156);
@@ -10925,7 +11035,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a085/a023);
   a163=(a085*a077);
   a190=(a190+a163);
-  a163=arg[12]? arg[12][130] : 0;
+  a163=hg_arg12[130];
   a156=(a028*a037);
   a162=(a187*a093);
   a156=(a156+a162);
@@ -10937,7 +11047,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163/a148);
   a156=(a163*a038);
   a190=(a190+a156);
-  a156=arg[12]? arg[12][160] : 0;
+  a156=hg_arg12[160];
   a162=(a028*a024);
   a153=(a187*a068);
   a162=(a162+a153);
@@ -10951,7 +11061,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=(a156/a059);
   a162=(a156*a030);
   a190=(a190+a162);
-  a162=arg[12]? arg[12][190] : 0;
+  a162=hg_arg12[190];
   a153=(a028*a178);
   a159=(a187*a168);
   a153=(a153+a159);
@@ -10967,7 +11077,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a162/a005);
   a153=(a162*a088);
   a190=(a190+a153);
-  a153=arg[12]? arg[12][220] : 0;
+  a153=hg_arg12[220];
   a159=(a028*a139);
   a103=(a187*a131);
   a159=(a159+a103);
@@ -10985,7 +11095,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a153=(a153/a134);
   a159=(a153*a124);
   a190=(a190+a159);
-  a159=arg[12]? arg[12][250] : 0;
+  a159=hg_arg12[250];
   a103=(a028*a196);
   a012=(a187*a191);
   a103=(a103+a012);
@@ -11014,7 +11124,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066-a097);
   a097=(a045*a064);
   a066=(a066-a097);
-  a097=arg[12]? arg[12][310] : 0;
+  a097=hg_arg12[310];
   a098=casadi_sq(a028);
   a190=casadi_sq(a187);
   a098=(a098+a190);
@@ -11038,17 +11148,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=casadi_fmax(a097,a053);
   a097=sqrt(a097);
   a066=(a066/a097);
-  a098=arg[12]? arg[12][311] : 0;
-  a190=arg[12]? arg[12][11] : 0;
+  a098=hg_arg12[311];
+  a190=hg_arg12[11];
   a190=(a190/a046);
   a103=(a190*a028);
-  a012=arg[12]? arg[12][41] : 0;
+  a012=hg_arg12[41];
   a154=(a190*a051);
   a012=(a012-a154);
   a012=(a012/a048);
   a154=(a012*a187);
   a103=(a103+a154);
-  a154=arg[12]? arg[12][71] : 0;
+  a154=hg_arg12[71];
   a040=(a190*a049);
   a174=(a012*a021);
   a040=(a040+a174);
@@ -11056,7 +11166,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a154/a076);
   a040=(a154*a199);
   a103=(a103+a040);
-  a040=arg[12]? arg[12][101] : 0;
+  a040=hg_arg12[101];
   a174=(a190*a027);
   a036=(a012*a050);
   a174=(a174+a036);
@@ -11066,7 +11176,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=(a040/a023);
   a174=(a040*a085);
   a103=(a103+a174);
-  a174=arg[12]? arg[12][131] : 0;
+  a174=hg_arg12[131];
   a036=(a190*a037);
   a169=(a012*a093);
   a036=(a036+a169);
@@ -11078,7 +11188,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a174=(a174/a148);
   a036=(a174*a163);
   a103=(a103+a036);
-  a036=arg[12]? arg[12][161] : 0;
+  a036=hg_arg12[161];
   a169=(a190*a024);
   a179=(a012*a068);
   a169=(a169+a179);
@@ -11092,7 +11202,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a036/a059);
   a169=(a036*a156);
   a103=(a103+a169);
-  a169=arg[12]? arg[12][191] : 0;
+  a169=hg_arg12[191];
   a179=(a190*a178);
   a173=(a012*a168);
   a179=(a179+a173);
@@ -11108,7 +11218,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a169=(a169/a005);
   a179=(a169*a162);
   a103=(a103+a179);
-  a179=arg[12]? arg[12][221] : 0;
+  a179=hg_arg12[221];
   a173=(a190*a139);
   a167=(a012*a131);
   a173=(a173+a167);
@@ -11126,7 +11236,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a179=(a179/a134);
   a173=(a179*a153);
   a103=(a103+a173);
-  a173=arg[12]? arg[12][251] : 0;
+  a173=hg_arg12[251];
   a167=(a190*a196);
   a149=(a012*a191);
   a167=(a167+a149);
@@ -11146,7 +11256,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=(a173/a194);
   a167=(a173*a159);
   a103=(a103+a167);
-  a167=arg[12]? arg[12][281] : 0;
+  a167=hg_arg12[281];
   a149=(a190*a022);
   a074=(a012*a034);
   a149=(a149+a074);
@@ -11179,7 +11289,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a113=(a098*a066);
   a112=(a112+a113);
   a039=(a039-a112);
-  a112=arg[12]? arg[12][341] : 0;
+  a112=hg_arg12[341];
   a113=casadi_sq(a190);
   a103=casadi_sq(a012);
   a113=(a113+a103);
@@ -11205,17 +11315,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=casadi_fmax(a112,a053);
   a112=sqrt(a112);
   a039=(a039/a112);
-  a113=arg[12]? arg[12][342] : 0;
-  a103=arg[12]? arg[12][12] : 0;
+  a113=hg_arg12[342];
+  a103=hg_arg12[12];
   a103=(a103/a046);
   a149=(a103*a190);
-  a074=arg[12]? arg[12][42] : 0;
+  a074=hg_arg12[42];
   a004=(a103*a051);
   a074=(a074-a004);
   a074=(a074/a048);
   a004=(a074*a012);
   a149=(a149+a004);
-  a004=arg[12]? arg[12][72] : 0;
+  a004=hg_arg12[72];
   a003=(a103*a049);
   a158=(a074*a021);
   a003=(a003+a158);
@@ -11223,7 +11333,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a004=(a004/a076);
   a003=(a004*a154);
   a149=(a149+a003);
-  a003=arg[12]? arg[12][102] : 0;
+  a003=hg_arg12[102];
   a158=(a103*a027);
   a069=(a074*a050);
   a158=(a158+a069);
@@ -11233,7 +11343,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=(a003/a023);
   a158=(a003*a040);
   a149=(a149+a158);
-  a158=arg[12]? arg[12][132] : 0;
+  a158=hg_arg12[132];
   a069=(a103*a037);
   a119=(a074*a093);
   a069=(a069+a119);
@@ -11245,7 +11355,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a158=(a158/a148);
   a069=(a158*a174);
   a149=(a149+a069);
-  a069=arg[12]? arg[12][162] : 0;
+  a069=hg_arg12[162];
   a119=(a103*a024);
   a041=(a074*a068);
   a119=(a119+a041);
@@ -11259,7 +11369,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a069=(a069/a059);
   a119=(a069*a036);
   a149=(a149+a119);
-  a119=arg[12]? arg[12][192] : 0;
+  a119=hg_arg12[192];
   a041=(a103*a178);
   a075=(a074*a168);
   a041=(a041+a075);
@@ -11275,7 +11385,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a119=(a119/a005);
   a041=(a119*a169);
   a149=(a149+a041);
-  a041=arg[12]? arg[12][222] : 0;
+  a041=hg_arg12[222];
   a075=(a103*a139);
   a157=(a074*a131);
   a075=(a075+a157);
@@ -11293,7 +11403,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a041/a134);
   a075=(a041*a179);
   a149=(a149+a075);
-  a075=arg[12]? arg[12][252] : 0;
+  a075=hg_arg12[252];
   a157=(a103*a196);
   a155=(a074*a191);
   a157=(a157+a155);
@@ -11313,7 +11423,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a075=(a075/a194);
   a157=(a075*a173);
   a149=(a149+a157);
-  a157=arg[12]? arg[12][282] : 0;
+  a157=hg_arg12[282];
   a155=(a103*a022);
   a116=(a074*a034);
   a155=(a155+a116);
@@ -11335,7 +11445,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157/a073);
   a155=(a157*a167);
   a149=(a149+a155);
-  a155=arg[12]? arg[12][312] : 0;
+  a155=hg_arg12[312];
   a116=(a103*a028);
   a200=(a074*a187);
   a116=(a116+a200);
@@ -11372,7 +11482,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a113*a039);
   a126=(a126+a127);
   a104=(a104-a126);
-  a126=arg[12]? arg[12][372] : 0;
+  a126=hg_arg12[372];
   a127=casadi_sq(a103);
   a149=casadi_sq(a074);
   a127=(a127+a149);
@@ -11400,17 +11510,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=casadi_fmax(a126,a053);
   a126=sqrt(a126);
   a104=(a104/a126);
-  a127=arg[12]? arg[12][373] : 0;
-  a149=arg[12]? arg[12][13] : 0;
+  a127=hg_arg12[373];
+  a149=hg_arg12[13];
   a149=(a149/a046);
   a116=(a149*a103);
-  a200=arg[12]? arg[12][43] : 0;
+  a200=hg_arg12[43];
   a201=(a149*a051);
   a200=(a200-a201);
   a200=(a200/a048);
   a201=(a200*a074);
   a116=(a116+a201);
-  a201=arg[12]? arg[12][73] : 0;
+  a201=hg_arg12[73];
   a202=(a149*a049);
   a203=(a200*a021);
   a202=(a202+a203);
@@ -11418,7 +11528,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=(a201/a076);
   a202=(a201*a004);
   a116=(a116+a202);
-  a202=arg[12]? arg[12][103] : 0;
+  a202=hg_arg12[103];
   a203=(a149*a027);
   a204=(a200*a050);
   a203=(a203+a204);
@@ -11428,7 +11538,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a202=(a202/a023);
   a203=(a202*a003);
   a116=(a116+a203);
-  a203=arg[12]? arg[12][133] : 0;
+  a203=hg_arg12[133];
   a204=(a149*a037);
   a205=(a200*a093);
   a204=(a204+a205);
@@ -11440,7 +11550,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a203=(a203/a148);
   a204=(a203*a158);
   a116=(a116+a204);
-  a204=arg[12]? arg[12][163] : 0;
+  a204=hg_arg12[163];
   a205=(a149*a024);
   a206=(a200*a068);
   a205=(a205+a206);
@@ -11454,7 +11564,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a204/a059);
   a205=(a204*a069);
   a116=(a116+a205);
-  a205=arg[12]? arg[12][193] : 0;
+  a205=hg_arg12[193];
   a206=(a149*a178);
   a207=(a200*a168);
   a206=(a206+a207);
@@ -11470,7 +11580,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a205=(a205/a005);
   a206=(a205*a119);
   a116=(a116+a206);
-  a206=arg[12]? arg[12][223] : 0;
+  a206=hg_arg12[223];
   a207=(a149*a139);
   a208=(a200*a131);
   a207=(a207+a208);
@@ -11488,7 +11598,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a206=(a206/a134);
   a207=(a206*a041);
   a116=(a116+a207);
-  a207=arg[12]? arg[12][253] : 0;
+  a207=hg_arg12[253];
   a208=(a149*a196);
   a209=(a200*a191);
   a208=(a208+a209);
@@ -11508,7 +11618,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a207=(a207/a194);
   a208=(a207*a075);
   a116=(a116+a208);
-  a208=arg[12]? arg[12][283] : 0;
+  a208=hg_arg12[283];
   a209=(a149*a022);
   a210=(a200*a034);
   a209=(a209+a210);
@@ -11530,7 +11640,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a208=(a208/a073);
   a209=(a208*a157);
   a116=(a116+a209);
-  a209=arg[12]? arg[12][313] : 0;
+  a209=hg_arg12[313];
   a210=(a149*a028);
   a211=(a200*a187);
   a210=(a210+a211);
@@ -11554,7 +11664,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a209=(a209/a097);
   a210=(a209*a155);
   a116=(a116+a210);
-  a210=arg[12]? arg[12][343] : 0;
+  a210=hg_arg12[343];
   a211=(a149*a190);
   a212=(a200*a012);
   a211=(a211+a212);
@@ -11595,7 +11705,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a127*a104);
   a095=(a095+a091);
   a115=(a115-a095);
-  a095=arg[12]? arg[12][403] : 0;
+  a095=hg_arg12[403];
   a091=casadi_sq(a149);
   a116=casadi_sq(a200);
   a091=(a091+a116);
@@ -11625,17 +11735,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a095=casadi_fmax(a095,a053);
   a095=sqrt(a095);
   a115=(a115/a095);
-  a091=arg[12]? arg[12][404] : 0;
-  a116=arg[12]? arg[12][14] : 0;
+  a091=hg_arg12[404];
+  a116=hg_arg12[14];
   a116=(a116/a046);
   a211=(a116*a149);
-  a212=arg[12]? arg[12][44] : 0;
+  a212=hg_arg12[44];
   a213=(a116*a051);
   a212=(a212-a213);
   a212=(a212/a048);
   a213=(a212*a200);
   a211=(a211+a213);
-  a213=arg[12]? arg[12][74] : 0;
+  a213=hg_arg12[74];
   a214=(a116*a049);
   a215=(a212*a021);
   a214=(a214+a215);
@@ -11643,7 +11753,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a213=(a213/a076);
   a214=(a213*a201);
   a211=(a211+a214);
-  a214=arg[12]? arg[12][104] : 0;
+  a214=hg_arg12[104];
   a215=(a116*a027);
   a216=(a212*a050);
   a215=(a215+a216);
@@ -11653,7 +11763,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a214=(a214/a023);
   a215=(a214*a202);
   a211=(a211+a215);
-  a215=arg[12]? arg[12][134] : 0;
+  a215=hg_arg12[134];
   a216=(a116*a037);
   a217=(a212*a093);
   a216=(a216+a217);
@@ -11665,7 +11775,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a215=(a215/a148);
   a216=(a215*a203);
   a211=(a211+a216);
-  a216=arg[12]? arg[12][164] : 0;
+  a216=hg_arg12[164];
   a217=(a116*a024);
   a218=(a212*a068);
   a217=(a217+a218);
@@ -11679,7 +11789,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a216/a059);
   a217=(a216*a204);
   a211=(a211+a217);
-  a217=arg[12]? arg[12][194] : 0;
+  a217=hg_arg12[194];
   a218=(a116*a178);
   a219=(a212*a168);
   a218=(a218+a219);
@@ -11695,7 +11805,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217/a005);
   a218=(a217*a205);
   a211=(a211+a218);
-  a218=arg[12]? arg[12][224] : 0;
+  a218=hg_arg12[224];
   a219=(a116*a139);
   a220=(a212*a131);
   a219=(a219+a220);
@@ -11713,7 +11823,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a218=(a218/a134);
   a219=(a218*a206);
   a211=(a211+a219);
-  a219=arg[12]? arg[12][254] : 0;
+  a219=hg_arg12[254];
   a220=(a116*a196);
   a221=(a212*a191);
   a220=(a220+a221);
@@ -11733,7 +11843,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a219=(a219/a194);
   a220=(a219*a207);
   a211=(a211+a220);
-  a220=arg[12]? arg[12][284] : 0;
+  a220=hg_arg12[284];
   a221=(a116*a022);
   a222=(a212*a034);
   a221=(a221+a222);
@@ -11755,7 +11865,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a220=(a220/a073);
   a221=(a220*a208);
   a211=(a211+a221);
-  a221=arg[12]? arg[12][314] : 0;
+  a221=hg_arg12[314];
   a222=(a116*a028);
   a223=(a212*a187);
   a222=(a222+a223);
@@ -11779,7 +11889,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a221=(a221/a097);
   a222=(a221*a209);
   a211=(a211+a222);
-  a222=arg[12]? arg[12][344] : 0;
+  a222=hg_arg12[344];
   a223=(a116*a190);
   a224=(a212*a012);
   a223=(a223+a224);
@@ -11805,7 +11915,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a222=(a222/a112);
   a223=(a222*a210);
   a211=(a211+a223);
-  a223=arg[12]? arg[12][374] : 0;
+  a223=hg_arg12[374];
   a224=(a116*a103);
   a225=(a212*a074);
   a224=(a224+a225);
@@ -11850,7 +11960,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a091*a115);
   a129=(a129+a130);
   a102=(a102-a129);
-  a129=arg[12]? arg[12][434] : 0;
+  a129=hg_arg12[434];
   a130=casadi_sq(a116);
   a211=casadi_sq(a212);
   a130=(a130+a211);
@@ -11882,17 +11992,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=casadi_fmax(a129,a053);
   a129=sqrt(a129);
   a102=(a102/a129);
-  a130=arg[12]? arg[12][435] : 0;
-  a211=arg[12]? arg[12][15] : 0;
+  a130=hg_arg12[435];
+  a211=hg_arg12[15];
   a211=(a211/a046);
   a224=(a211*a116);
-  a225=arg[12]? arg[12][45] : 0;
+  a225=hg_arg12[45];
   a226=(a211*a051);
   a225=(a225-a226);
   a225=(a225/a048);
   a226=(a225*a212);
   a224=(a224+a226);
-  a226=arg[12]? arg[12][75] : 0;
+  a226=hg_arg12[75];
   a227=(a211*a049);
   a228=(a225*a021);
   a227=(a227+a228);
@@ -11900,7 +12010,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a226=(a226/a076);
   a227=(a226*a213);
   a224=(a224+a227);
-  a227=arg[12]? arg[12][105] : 0;
+  a227=hg_arg12[105];
   a228=(a211*a027);
   a229=(a225*a050);
   a228=(a228+a229);
@@ -11910,7 +12020,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a227=(a227/a023);
   a228=(a227*a214);
   a224=(a224+a228);
-  a228=arg[12]? arg[12][135] : 0;
+  a228=hg_arg12[135];
   a229=(a211*a037);
   a230=(a225*a093);
   a229=(a229+a230);
@@ -11922,7 +12032,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a228=(a228/a148);
   a229=(a228*a215);
   a224=(a224+a229);
-  a229=arg[12]? arg[12][165] : 0;
+  a229=hg_arg12[165];
   a230=(a211*a024);
   a231=(a225*a068);
   a230=(a230+a231);
@@ -11936,7 +12046,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a229=(a229/a059);
   a230=(a229*a216);
   a224=(a224+a230);
-  a230=arg[12]? arg[12][195] : 0;
+  a230=hg_arg12[195];
   a231=(a211*a178);
   a232=(a225*a168);
   a231=(a231+a232);
@@ -11952,7 +12062,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a230=(a230/a005);
   a231=(a230*a217);
   a224=(a224+a231);
-  a231=arg[12]? arg[12][225] : 0;
+  a231=hg_arg12[225];
   a232=(a211*a139);
   a233=(a225*a131);
   a232=(a232+a233);
@@ -11970,7 +12080,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a231=(a231/a134);
   a232=(a231*a218);
   a224=(a224+a232);
-  a232=arg[12]? arg[12][255] : 0;
+  a232=hg_arg12[255];
   a233=(a211*a196);
   a234=(a225*a191);
   a233=(a233+a234);
@@ -11990,7 +12100,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a232=(a232/a194);
   a233=(a232*a219);
   a224=(a224+a233);
-  a233=arg[12]? arg[12][285] : 0;
+  a233=hg_arg12[285];
   a234=(a211*a022);
   a235=(a225*a034);
   a234=(a234+a235);
@@ -12012,7 +12122,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a233=(a233/a073);
   a234=(a233*a220);
   a224=(a224+a234);
-  a234=arg[12]? arg[12][315] : 0;
+  a234=hg_arg12[315];
   a235=(a211*a028);
   a236=(a225*a187);
   a235=(a235+a236);
@@ -12036,7 +12146,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a234=(a234/a097);
   a235=(a234*a221);
   a224=(a224+a235);
-  a235=arg[12]? arg[12][345] : 0;
+  a235=hg_arg12[345];
   a236=(a211*a190);
   a237=(a225*a012);
   a236=(a236+a237);
@@ -12062,7 +12172,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235/a112);
   a236=(a235*a222);
   a224=(a224+a236);
-  a236=arg[12]? arg[12][375] : 0;
+  a236=hg_arg12[375];
   a237=(a211*a103);
   a238=(a225*a074);
   a237=(a237+a238);
@@ -12090,7 +12200,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a236=(a236/a126);
   a237=(a236*a223);
   a224=(a224+a237);
-  a237=arg[12]? arg[12][405] : 0;
+  a237=hg_arg12[405];
   a238=(a211*a149);
   a239=(a225*a200);
   a238=(a238+a239);
@@ -12139,7 +12249,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a136=(a130*a102);
   a135=(a135+a136);
   a080=(a080-a135);
-  a135=arg[12]? arg[12][465] : 0;
+  a135=hg_arg12[465];
   a136=casadi_sq(a211);
   a224=casadi_sq(a225);
   a136=(a136+a224);
@@ -12173,17 +12283,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=casadi_fmax(a135,a053);
   a135=sqrt(a135);
   a080=(a080/a135);
-  a136=arg[12]? arg[12][466] : 0;
-  a224=arg[12]? arg[12][16] : 0;
+  a136=hg_arg12[466];
+  a224=hg_arg12[16];
   a224=(a224/a046);
   a238=(a224*a211);
-  a239=arg[12]? arg[12][46] : 0;
+  a239=hg_arg12[46];
   a240=(a224*a051);
   a239=(a239-a240);
   a239=(a239/a048);
   a240=(a239*a225);
   a238=(a238+a240);
-  a240=arg[12]? arg[12][76] : 0;
+  a240=hg_arg12[76];
   a241=(a224*a049);
   a242=(a239*a021);
   a241=(a241+a242);
@@ -12191,7 +12301,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a240=(a240/a076);
   a241=(a240*a226);
   a238=(a238+a241);
-  a241=arg[12]? arg[12][106] : 0;
+  a241=hg_arg12[106];
   a242=(a224*a027);
   a243=(a239*a050);
   a242=(a242+a243);
@@ -12201,7 +12311,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a241=(a241/a023);
   a242=(a241*a227);
   a238=(a238+a242);
-  a242=arg[12]? arg[12][136] : 0;
+  a242=hg_arg12[136];
   a243=(a224*a037);
   a244=(a239*a093);
   a243=(a243+a244);
@@ -12213,7 +12323,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a242=(a242/a148);
   a243=(a242*a228);
   a238=(a238+a243);
-  a243=arg[12]? arg[12][166] : 0;
+  a243=hg_arg12[166];
   a244=(a224*a024);
   a245=(a239*a068);
   a244=(a244+a245);
@@ -12227,7 +12337,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a243=(a243/a059);
   a244=(a243*a229);
   a238=(a238+a244);
-  a244=arg[12]? arg[12][196] : 0;
+  a244=hg_arg12[196];
   a245=(a224*a178);
   a246=(a239*a168);
   a245=(a245+a246);
@@ -12243,7 +12353,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a244=(a244/a005);
   a245=(a244*a230);
   a238=(a238+a245);
-  a245=arg[12]? arg[12][226] : 0;
+  a245=hg_arg12[226];
   a246=(a224*a139);
   a247=(a239*a131);
   a246=(a246+a247);
@@ -12261,7 +12371,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a245=(a245/a134);
   a246=(a245*a231);
   a238=(a238+a246);
-  a246=arg[12]? arg[12][256] : 0;
+  a246=hg_arg12[256];
   a247=(a224*a196);
   a248=(a239*a191);
   a247=(a247+a248);
@@ -12281,7 +12391,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a246=(a246/a194);
   a247=(a246*a232);
   a238=(a238+a247);
-  a247=arg[12]? arg[12][286] : 0;
+  a247=hg_arg12[286];
   a248=(a224*a022);
   a249=(a239*a034);
   a248=(a248+a249);
@@ -12303,7 +12413,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a247=(a247/a073);
   a248=(a247*a233);
   a238=(a238+a248);
-  a248=arg[12]? arg[12][316] : 0;
+  a248=hg_arg12[316];
   a249=(a224*a028);
   a250=(a239*a187);
   a249=(a249+a250);
@@ -12327,7 +12437,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a248=(a248/a097);
   a249=(a248*a234);
   a238=(a238+a249);
-  a249=arg[12]? arg[12][346] : 0;
+  a249=hg_arg12[346];
   a250=(a224*a190);
   a251=(a239*a012);
   a250=(a250+a251);
@@ -12353,7 +12463,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a249=(a249/a112);
   a250=(a249*a235);
   a238=(a238+a250);
-  a250=arg[12]? arg[12][376] : 0;
+  a250=hg_arg12[376];
   a251=(a224*a103);
   a252=(a239*a074);
   a251=(a251+a252);
@@ -12381,7 +12491,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a250=(a250/a126);
   a251=(a250*a236);
   a238=(a238+a251);
-  a251=arg[12]? arg[12][406] : 0;
+  a251=hg_arg12[406];
   a252=(a224*a149);
   a253=(a239*a200);
   a252=(a252+a253);
@@ -12411,7 +12521,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a251=(a251/a095);
   a252=(a251*a237);
   a238=(a238+a252);
-  a252=arg[12]? arg[12][436] : 0;
+  a252=hg_arg12[436];
   a253=(a224*a116);
   a254=(a239*a212);
   a253=(a253+a254);
@@ -12464,7 +12574,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a141=(a136*a080);
   a140=(a140+a141);
   a138=(a138-a140);
-  a140=arg[12]? arg[12][496] : 0;
+  a140=hg_arg12[496];
   a141=casadi_sq(a224);
   a238=casadi_sq(a239);
   a141=(a141+a238);
@@ -12500,17 +12610,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a140=casadi_fmax(a140,a053);
   a140=sqrt(a140);
   a138=(a138/a140);
-  a141=arg[12]? arg[12][497] : 0;
-  a238=arg[12]? arg[12][17] : 0;
+  a141=hg_arg12[497];
+  a238=hg_arg12[17];
   a238=(a238/a046);
   a253=(a238*a224);
-  a254=arg[12]? arg[12][47] : 0;
+  a254=hg_arg12[47];
   a255=(a238*a051);
   a254=(a254-a255);
   a254=(a254/a048);
   a255=(a254*a239);
   a253=(a253+a255);
-  a255=arg[12]? arg[12][77] : 0;
+  a255=hg_arg12[77];
   a256=(a238*a049);
   a257=(a254*a021);
   a256=(a256+a257);
@@ -12518,7 +12628,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a255=(a255/a076);
   a256=(a255*a240);
   a253=(a253+a256);
-  a256=arg[12]? arg[12][107] : 0;
+  a256=hg_arg12[107];
   a257=(a238*a027);
   a258=(a254*a050);
   a257=(a257+a258);
@@ -12528,7 +12638,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a256=(a256/a023);
   a257=(a256*a241);
   a253=(a253+a257);
-  a257=arg[12]? arg[12][137] : 0;
+  a257=hg_arg12[137];
   a258=(a238*a037);
   a259=(a254*a093);
   a258=(a258+a259);
@@ -12540,7 +12650,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a257=(a257/a148);
   a258=(a257*a242);
   a253=(a253+a258);
-  a258=arg[12]? arg[12][167] : 0;
+  a258=hg_arg12[167];
   a259=(a238*a024);
   a260=(a254*a068);
   a259=(a259+a260);
@@ -12554,7 +12664,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a258=(a258/a059);
   a259=(a258*a243);
   a253=(a253+a259);
-  a259=arg[12]? arg[12][197] : 0;
+  a259=hg_arg12[197];
   a260=(a238*a178);
   a261=(a254*a168);
   a260=(a260+a261);
@@ -12570,7 +12680,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a259=(a259/a005);
   a260=(a259*a244);
   a253=(a253+a260);
-  a260=arg[12]? arg[12][227] : 0;
+  a260=hg_arg12[227];
   a261=(a238*a139);
   a262=(a254*a131);
   a261=(a261+a262);
@@ -12588,7 +12698,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a260=(a260/a134);
   a261=(a260*a245);
   a253=(a253+a261);
-  a261=arg[12]? arg[12][257] : 0;
+  a261=hg_arg12[257];
   a262=(a238*a196);
   a263=(a254*a191);
   a262=(a262+a263);
@@ -12608,7 +12718,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a261=(a261/a194);
   a262=(a261*a246);
   a253=(a253+a262);
-  a262=arg[12]? arg[12][287] : 0;
+  a262=hg_arg12[287];
   a263=(a238*a022);
   a264=(a254*a034);
   a263=(a263+a264);
@@ -12630,7 +12740,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a262=(a262/a073);
   a263=(a262*a247);
   a253=(a253+a263);
-  a263=arg[12]? arg[12][317] : 0;
+  a263=hg_arg12[317];
   a264=(a238*a028);
   a265=(a254*a187);
   a264=(a264+a265);
@@ -12654,7 +12764,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a263=(a263/a097);
   a264=(a263*a248);
   a253=(a253+a264);
-  a264=arg[12]? arg[12][347] : 0;
+  a264=hg_arg12[347];
   a265=(a238*a190);
   a266=(a254*a012);
   a265=(a265+a266);
@@ -12680,7 +12790,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a264=(a264/a112);
   a265=(a264*a249);
   a253=(a253+a265);
-  a265=arg[12]? arg[12][377] : 0;
+  a265=hg_arg12[377];
   a266=(a238*a103);
   a267=(a254*a074);
   a266=(a266+a267);
@@ -12708,7 +12818,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a265=(a265/a126);
   a266=(a265*a250);
   a253=(a253+a266);
-  a266=arg[12]? arg[12][407] : 0;
+  a266=hg_arg12[407];
   a267=(a238*a149);
   a268=(a254*a200);
   a267=(a267+a268);
@@ -12738,7 +12848,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a266=(a266/a095);
   a267=(a266*a251);
   a253=(a253+a267);
-  a267=arg[12]? arg[12][437] : 0;
+  a267=hg_arg12[437];
   a268=(a238*a116);
   a269=(a254*a212);
   a268=(a268+a269);
@@ -12770,7 +12880,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a267=(a267/a129);
   a268=(a267*a252);
   a253=(a253+a268);
-  a268=arg[12]? arg[12][467] : 0;
+  a268=hg_arg12[467];
   a269=(a238*a211);
   a270=(a254*a225);
   a269=(a269+a270);
@@ -12827,7 +12937,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=(a141*a138);
   a121=(a121+a118);
   a125=(a125-a121);
-  a121=arg[12]? arg[12][527] : 0;
+  a121=hg_arg12[527];
   a118=casadi_sq(a238);
   a253=casadi_sq(a254);
   a118=(a118+a253);
@@ -12865,17 +12975,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=casadi_fmax(a121,a053);
   a121=sqrt(a121);
   a125=(a125/a121);
-  a118=arg[12]? arg[12][528] : 0;
-  a253=arg[12]? arg[12][18] : 0;
+  a118=hg_arg12[528];
+  a253=hg_arg12[18];
   a253=(a253/a046);
   a269=(a253*a238);
-  a270=arg[12]? arg[12][48] : 0;
+  a270=hg_arg12[48];
   a271=(a253*a051);
   a270=(a270-a271);
   a270=(a270/a048);
   a271=(a270*a254);
   a269=(a269+a271);
-  a271=arg[12]? arg[12][78] : 0;
+  a271=hg_arg12[78];
   a272=(a253*a049);
   a273=(a270*a021);
   a272=(a272+a273);
@@ -12883,7 +12993,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a271=(a271/a076);
   a272=(a271*a255);
   a269=(a269+a272);
-  a272=arg[12]? arg[12][108] : 0;
+  a272=hg_arg12[108];
   a273=(a253*a027);
   a274=(a270*a050);
   a273=(a273+a274);
@@ -12893,7 +13003,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a272=(a272/a023);
   a273=(a272*a256);
   a269=(a269+a273);
-  a273=arg[12]? arg[12][138] : 0;
+  a273=hg_arg12[138];
   a274=(a253*a037);
   a275=(a270*a093);
   a274=(a274+a275);
@@ -12905,7 +13015,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a273=(a273/a148);
   a274=(a273*a257);
   a269=(a269+a274);
-  a274=arg[12]? arg[12][168] : 0;
+  a274=hg_arg12[168];
   a275=(a253*a024);
   a276=(a270*a068);
   a275=(a275+a276);
@@ -12919,7 +13029,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a274=(a274/a059);
   a275=(a274*a258);
   a269=(a269+a275);
-  a275=arg[12]? arg[12][198] : 0;
+  a275=hg_arg12[198];
   a276=(a253*a178);
   a277=(a270*a168);
   a276=(a276+a277);
@@ -12935,7 +13045,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a275=(a275/a005);
   a276=(a275*a259);
   a269=(a269+a276);
-  a276=arg[12]? arg[12][228] : 0;
+  a276=hg_arg12[228];
   a277=(a253*a139);
   a278=(a270*a131);
   a277=(a277+a278);
@@ -12953,7 +13063,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a276=(a276/a134);
   a277=(a276*a260);
   a269=(a269+a277);
-  a277=arg[12]? arg[12][258] : 0;
+  a277=hg_arg12[258];
   a278=(a253*a196);
   a279=(a270*a191);
   a278=(a278+a279);
@@ -12973,7 +13083,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a277=(a277/a194);
   a278=(a277*a261);
   a269=(a269+a278);
-  a278=arg[12]? arg[12][288] : 0;
+  a278=hg_arg12[288];
   a279=(a253*a022);
   a280=(a270*a034);
   a279=(a279+a280);
@@ -12995,7 +13105,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a278=(a278/a073);
   a279=(a278*a262);
   a269=(a269+a279);
-  a279=arg[12]? arg[12][318] : 0;
+  a279=hg_arg12[318];
   a280=(a253*a028);
   a281=(a270*a187);
   a280=(a280+a281);
@@ -13019,7 +13129,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a279=(a279/a097);
   a280=(a279*a263);
   a269=(a269+a280);
-  a280=arg[12]? arg[12][348] : 0;
+  a280=hg_arg12[348];
   a281=(a253*a190);
   a282=(a270*a012);
   a281=(a281+a282);
@@ -13045,7 +13155,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a280=(a280/a112);
   a281=(a280*a264);
   a269=(a269+a281);
-  a281=arg[12]? arg[12][378] : 0;
+  a281=hg_arg12[378];
   a282=(a253*a103);
   a283=(a270*a074);
   a282=(a282+a283);
@@ -13073,7 +13183,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a281=(a281/a126);
   a282=(a281*a265);
   a269=(a269+a282);
-  a282=arg[12]? arg[12][408] : 0;
+  a282=hg_arg12[408];
   a283=(a253*a149);
   a284=(a270*a200);
   a283=(a283+a284);
@@ -13103,7 +13213,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a282=(a282/a095);
   a283=(a282*a266);
   a269=(a269+a283);
-  a283=arg[12]? arg[12][438] : 0;
+  a283=hg_arg12[438];
   a284=(a253*a116);
   a285=(a270*a212);
   a284=(a284+a285);
@@ -13135,7 +13245,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a283=(a283/a129);
   a284=(a283*a267);
   a269=(a269+a284);
-  a284=arg[12]? arg[12][468] : 0;
+  a284=hg_arg12[468];
   a285=(a253*a211);
   a286=(a270*a225);
   a285=(a285+a286);
@@ -13169,7 +13279,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a284=(a284/a135);
   a285=(a284*a268);
   a269=(a269+a285);
-  a285=arg[12]? arg[12][498] : 0;
+  a285=hg_arg12[498];
   a286=(a253*a224);
   a287=(a270*a239);
   a286=(a286+a287);
@@ -13230,7 +13340,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a118*a125);
   a105=(a105+a145);
   a133=(a133-a105);
-  a105=arg[12]? arg[12][558] : 0;
+  a105=hg_arg12[558];
   a145=casadi_sq(a253);
   a269=casadi_sq(a270);
   a145=(a145+a269);
@@ -13270,17 +13380,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a105=casadi_fmax(a105,a053);
   a105=sqrt(a105);
   a133=(a133/a105);
-  a145=arg[12]? arg[12][559] : 0;
-  a269=arg[12]? arg[12][19] : 0;
+  a145=hg_arg12[559];
+  a269=hg_arg12[19];
   a269=(a269/a046);
   a286=(a269*a253);
-  a287=arg[12]? arg[12][49] : 0;
+  a287=hg_arg12[49];
   a288=(a269*a051);
   a287=(a287-a288);
   a287=(a287/a048);
   a288=(a287*a270);
   a286=(a286+a288);
-  a288=arg[12]? arg[12][79] : 0;
+  a288=hg_arg12[79];
   a289=(a269*a049);
   a290=(a287*a021);
   a289=(a289+a290);
@@ -13288,7 +13398,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a288=(a288/a076);
   a289=(a288*a271);
   a286=(a286+a289);
-  a289=arg[12]? arg[12][109] : 0;
+  a289=hg_arg12[109];
   a290=(a269*a027);
   a291=(a287*a050);
   a290=(a290+a291);
@@ -13298,7 +13408,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a289=(a289/a023);
   a290=(a289*a272);
   a286=(a286+a290);
-  a290=arg[12]? arg[12][139] : 0;
+  a290=hg_arg12[139];
   a291=(a269*a037);
   a292=(a287*a093);
   a291=(a291+a292);
@@ -13310,7 +13420,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a290=(a290/a148);
   a291=(a290*a273);
   a286=(a286+a291);
-  a291=arg[12]? arg[12][169] : 0;
+  a291=hg_arg12[169];
   a292=(a269*a024);
   a293=(a287*a068);
   a292=(a292+a293);
@@ -13324,7 +13434,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a291=(a291/a059);
   a292=(a291*a274);
   a286=(a286+a292);
-  a292=arg[12]? arg[12][199] : 0;
+  a292=hg_arg12[199];
   a293=(a269*a178);
   a294=(a287*a168);
   a293=(a293+a294);
@@ -13340,7 +13450,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a292=(a292/a005);
   a293=(a292*a275);
   a286=(a286+a293);
-  a293=arg[12]? arg[12][229] : 0;
+  a293=hg_arg12[229];
   a294=(a269*a139);
   a295=(a287*a131);
   a294=(a294+a295);
@@ -13358,7 +13468,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a293=(a293/a134);
   a294=(a293*a276);
   a286=(a286+a294);
-  a294=arg[12]? arg[12][259] : 0;
+  a294=hg_arg12[259];
   a295=(a269*a196);
   a296=(a287*a191);
   a295=(a295+a296);
@@ -13378,7 +13488,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a294=(a294/a194);
   a295=(a294*a277);
   a286=(a286+a295);
-  a295=arg[12]? arg[12][289] : 0;
+  a295=hg_arg12[289];
   a296=(a269*a022);
   a297=(a287*a034);
   a296=(a296+a297);
@@ -13400,7 +13510,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a295=(a295/a073);
   a296=(a295*a278);
   a286=(a286+a296);
-  a296=arg[12]? arg[12][319] : 0;
+  a296=hg_arg12[319];
   a297=(a269*a028);
   a298=(a287*a187);
   a297=(a297+a298);
@@ -13424,7 +13534,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a296=(a296/a097);
   a297=(a296*a279);
   a286=(a286+a297);
-  a297=arg[12]? arg[12][349] : 0;
+  a297=hg_arg12[349];
   a298=(a269*a190);
   a299=(a287*a012);
   a298=(a298+a299);
@@ -13450,7 +13560,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a297=(a297/a112);
   a298=(a297*a280);
   a286=(a286+a298);
-  a298=arg[12]? arg[12][379] : 0;
+  a298=hg_arg12[379];
   a299=(a269*a103);
   a300=(a287*a074);
   a299=(a299+a300);
@@ -13478,7 +13588,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a298=(a298/a126);
   a299=(a298*a281);
   a286=(a286+a299);
-  a299=arg[12]? arg[12][409] : 0;
+  a299=hg_arg12[409];
   a300=(a269*a149);
   a301=(a287*a200);
   a300=(a300+a301);
@@ -13508,7 +13618,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a299=(a299/a095);
   a300=(a299*a282);
   a286=(a286+a300);
-  a300=arg[12]? arg[12][439] : 0;
+  a300=hg_arg12[439];
   a301=(a269*a116);
   a302=(a287*a212);
   a301=(a301+a302);
@@ -13540,7 +13650,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a300=(a300/a129);
   a301=(a300*a283);
   a286=(a286+a301);
-  a301=arg[12]? arg[12][469] : 0;
+  a301=hg_arg12[469];
   a302=(a269*a211);
   a303=(a287*a225);
   a302=(a302+a303);
@@ -13574,7 +13684,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a301=(a301/a135);
   a302=(a301*a284);
   a286=(a286+a302);
-  a302=arg[12]? arg[12][499] : 0;
+  a302=hg_arg12[499];
   a303=(a269*a224);
   a304=(a287*a239);
   a303=(a303+a304);
@@ -13610,7 +13720,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a302=(a302/a140);
   a303=(a302*a285);
   a286=(a286+a303);
-  a303=arg[12]? arg[12][529] : 0;
+  a303=hg_arg12[529];
   a304=(a269*a238);
   a305=(a287*a254);
   a304=(a304+a305);
@@ -13675,7 +13785,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a145*a133);
   a096=(a096+a120);
   a144=(a144-a096);
-  a096=arg[12]? arg[12][589] : 0;
+  a096=hg_arg12[589];
   a120=casadi_sq(a269);
   a286=casadi_sq(a287);
   a120=(a120+a286);
@@ -13717,17 +13827,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=casadi_fmax(a096,a053);
   a096=sqrt(a096);
   a144=(a144/a096);
-  a120=arg[12]? arg[12][590] : 0;
-  a286=arg[12]? arg[12][20] : 0;
+  a120=hg_arg12[590];
+  a286=hg_arg12[20];
   a286=(a286/a046);
   a304=(a286*a269);
-  a305=arg[12]? arg[12][50] : 0;
+  a305=hg_arg12[50];
   a306=(a286*a051);
   a305=(a305-a306);
   a305=(a305/a048);
   a306=(a305*a287);
   a304=(a304+a306);
-  a306=arg[12]? arg[12][80] : 0;
+  a306=hg_arg12[80];
   a307=(a286*a049);
   a308=(a305*a021);
   a307=(a307+a308);
@@ -13735,7 +13845,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a306=(a306/a076);
   a307=(a306*a288);
   a304=(a304+a307);
-  a307=arg[12]? arg[12][110] : 0;
+  a307=hg_arg12[110];
   a308=(a286*a027);
   a309=(a305*a050);
   a308=(a308+a309);
@@ -13745,7 +13855,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a307=(a307/a023);
   a308=(a307*a289);
   a304=(a304+a308);
-  a308=arg[12]? arg[12][140] : 0;
+  a308=hg_arg12[140];
   a309=(a286*a037);
   a310=(a305*a093);
   a309=(a309+a310);
@@ -13757,7 +13867,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a308=(a308/a148);
   a309=(a308*a290);
   a304=(a304+a309);
-  a309=arg[12]? arg[12][170] : 0;
+  a309=hg_arg12[170];
   a310=(a286*a024);
   a311=(a305*a068);
   a310=(a310+a311);
@@ -13771,7 +13881,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a309=(a309/a059);
   a310=(a309*a291);
   a304=(a304+a310);
-  a310=arg[12]? arg[12][200] : 0;
+  a310=hg_arg12[200];
   a311=(a286*a178);
   a312=(a305*a168);
   a311=(a311+a312);
@@ -13787,7 +13897,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a310=(a310/a005);
   a311=(a310*a292);
   a304=(a304+a311);
-  a311=arg[12]? arg[12][230] : 0;
+  a311=hg_arg12[230];
   a312=(a286*a139);
   a313=(a305*a131);
   a312=(a312+a313);
@@ -13805,7 +13915,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a311=(a311/a134);
   a312=(a311*a293);
   a304=(a304+a312);
-  a312=arg[12]? arg[12][260] : 0;
+  a312=hg_arg12[260];
   a313=(a286*a196);
   a314=(a305*a191);
   a313=(a313+a314);
@@ -13825,7 +13935,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a312=(a312/a194);
   a313=(a312*a294);
   a304=(a304+a313);
-  a313=arg[12]? arg[12][290] : 0;
+  a313=hg_arg12[290];
   a314=(a286*a022);
   a315=(a305*a034);
   a314=(a314+a315);
@@ -13847,7 +13957,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a313=(a313/a073);
   a314=(a313*a295);
   a304=(a304+a314);
-  a314=arg[12]? arg[12][320] : 0;
+  a314=hg_arg12[320];
   a315=(a286*a028);
   a316=(a305*a187);
   a315=(a315+a316);
@@ -13871,7 +13981,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a314=(a314/a097);
   a315=(a314*a296);
   a304=(a304+a315);
-  a315=arg[12]? arg[12][350] : 0;
+  a315=hg_arg12[350];
   a316=(a286*a190);
   a317=(a305*a012);
   a316=(a316+a317);
@@ -13897,7 +14007,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a315=(a315/a112);
   a316=(a315*a297);
   a304=(a304+a316);
-  a316=arg[12]? arg[12][380] : 0;
+  a316=hg_arg12[380];
   a317=(a286*a103);
   a318=(a305*a074);
   a317=(a317+a318);
@@ -13925,7 +14035,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a316=(a316/a126);
   a317=(a316*a298);
   a304=(a304+a317);
-  a317=arg[12]? arg[12][410] : 0;
+  a317=hg_arg12[410];
   a318=(a286*a149);
   a319=(a305*a200);
   a318=(a318+a319);
@@ -13955,7 +14065,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a317=(a317/a095);
   a318=(a317*a299);
   a304=(a304+a318);
-  a318=arg[12]? arg[12][440] : 0;
+  a318=hg_arg12[440];
   a319=(a286*a116);
   a320=(a305*a212);
   a319=(a319+a320);
@@ -13987,7 +14097,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a318=(a318/a129);
   a319=(a318*a300);
   a304=(a304+a319);
-  a319=arg[12]? arg[12][470] : 0;
+  a319=hg_arg12[470];
   a320=(a286*a211);
   a321=(a305*a225);
   a320=(a320+a321);
@@ -14021,7 +14131,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a319=(a319/a135);
   a320=(a319*a301);
   a304=(a304+a320);
-  a320=arg[12]? arg[12][500] : 0;
+  a320=hg_arg12[500];
   a321=(a286*a224);
   a322=(a305*a239);
   a321=(a321+a322);
@@ -14057,7 +14167,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a320=(a320/a140);
   a321=(a320*a302);
   a304=(a304+a321);
-  a321=arg[12]? arg[12][530] : 0;
+  a321=hg_arg12[530];
   a322=(a286*a238);
   a323=(a305*a254);
   a322=(a322+a323);
@@ -14095,7 +14205,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a321=(a321/a121);
   a322=(a321*a303);
   a304=(a304+a322);
-  a322=arg[12]? arg[12][560] : 0;
+  a322=hg_arg12[560];
   a323=(a286*a253);
   a324=(a305*a270);
   a323=(a323+a324);
@@ -14164,7 +14274,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a182=(a120*a144);
   a087=(a087+a182);
   a117=(a117-a087);
-  a087=arg[12]? arg[12][620] : 0;
+  a087=hg_arg12[620];
   a182=casadi_sq(a286);
   a304=casadi_sq(a305);
   a182=(a182+a304);
@@ -14208,17 +14318,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a087=casadi_fmax(a087,a053);
   a087=sqrt(a087);
   a117=(a117/a087);
-  a182=arg[12]? arg[12][621] : 0;
-  a304=arg[12]? arg[12][21] : 0;
+  a182=hg_arg12[621];
+  a304=hg_arg12[21];
   a304=(a304/a046);
   a323=(a304*a286);
-  a324=arg[12]? arg[12][51] : 0;
+  a324=hg_arg12[51];
   a325=(a304*a051);
   a324=(a324-a325);
   a324=(a324/a048);
   a325=(a324*a305);
   a323=(a323+a325);
-  a325=arg[12]? arg[12][81] : 0;
+  a325=hg_arg12[81];
   a326=(a304*a049);
   a327=(a324*a021);
   a326=(a326+a327);
@@ -14226,7 +14336,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a325=(a325/a076);
   a326=(a325*a306);
   a323=(a323+a326);
-  a326=arg[12]? arg[12][111] : 0;
+  a326=hg_arg12[111];
   a327=(a304*a027);
   a328=(a324*a050);
   a327=(a327+a328);
@@ -14236,7 +14346,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a326=(a326/a023);
   a327=(a326*a307);
   a323=(a323+a327);
-  a327=arg[12]? arg[12][141] : 0;
+  a327=hg_arg12[141];
   a328=(a304*a037);
   a329=(a324*a093);
   a328=(a328+a329);
@@ -14248,7 +14358,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a327=(a327/a148);
   a328=(a327*a308);
   a323=(a323+a328);
-  a328=arg[12]? arg[12][171] : 0;
+  a328=hg_arg12[171];
   a329=(a304*a024);
   a330=(a324*a068);
   a329=(a329+a330);
@@ -14262,7 +14372,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a328=(a328/a059);
   a329=(a328*a309);
   a323=(a323+a329);
-  a329=arg[12]? arg[12][201] : 0;
+  a329=hg_arg12[201];
   a330=(a304*a178);
   a331=(a324*a168);
   a330=(a330+a331);
@@ -14278,7 +14388,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a329=(a329/a005);
   a330=(a329*a310);
   a323=(a323+a330);
-  a330=arg[12]? arg[12][231] : 0;
+  a330=hg_arg12[231];
   a331=(a304*a139);
   a332=(a324*a131);
   a331=(a331+a332);
@@ -14296,7 +14406,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a330=(a330/a134);
   a331=(a330*a311);
   a323=(a323+a331);
-  a331=arg[12]? arg[12][261] : 0;
+  a331=hg_arg12[261];
   a332=(a304*a196);
   a333=(a324*a191);
   a332=(a332+a333);
@@ -14316,7 +14426,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a331=(a331/a194);
   a332=(a331*a312);
   a323=(a323+a332);
-  a332=arg[12]? arg[12][291] : 0;
+  a332=hg_arg12[291];
   a333=(a304*a022);
   a334=(a324*a034);
   a333=(a333+a334);
@@ -14338,7 +14448,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a332=(a332/a073);
   a333=(a332*a313);
   a323=(a323+a333);
-  a333=arg[12]? arg[12][321] : 0;
+  a333=hg_arg12[321];
   a334=(a304*a028);
   a335=(a324*a187);
   a334=(a334+a335);
@@ -14362,7 +14472,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a333=(a333/a097);
   a334=(a333*a314);
   a323=(a323+a334);
-  a334=arg[12]? arg[12][351] : 0;
+  a334=hg_arg12[351];
   a335=(a304*a190);
   a336=(a324*a012);
   a335=(a335+a336);
@@ -14388,7 +14498,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a334=(a334/a112);
   a335=(a334*a315);
   a323=(a323+a335);
-  a335=arg[12]? arg[12][381] : 0;
+  a335=hg_arg12[381];
   a336=(a304*a103);
   a337=(a324*a074);
   a336=(a336+a337);
@@ -14416,7 +14526,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a335=(a335/a126);
   a336=(a335*a316);
   a323=(a323+a336);
-  a336=arg[12]? arg[12][411] : 0;
+  a336=hg_arg12[411];
   a337=(a304*a149);
   a338=(a324*a200);
   a337=(a337+a338);
@@ -14446,7 +14556,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a336=(a336/a095);
   a337=(a336*a317);
   a323=(a323+a337);
-  a337=arg[12]? arg[12][441] : 0;
+  a337=hg_arg12[441];
   a338=(a304*a116);
   a339=(a324*a212);
   a338=(a338+a339);
@@ -14478,7 +14588,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a337=(a337/a129);
   a338=(a337*a318);
   a323=(a323+a338);
-  a338=arg[12]? arg[12][471] : 0;
+  a338=hg_arg12[471];
   a339=(a304*a211);
   a340=(a324*a225);
   a339=(a339+a340);
@@ -14512,7 +14622,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a338=(a338/a135);
   a339=(a338*a319);
   a323=(a323+a339);
-  a339=arg[12]? arg[12][501] : 0;
+  a339=hg_arg12[501];
   a340=(a304*a224);
   a341=(a324*a239);
   a340=(a340+a341);
@@ -14548,7 +14658,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a339=(a339/a140);
   a340=(a339*a320);
   a323=(a323+a340);
-  a340=arg[12]? arg[12][531] : 0;
+  a340=hg_arg12[531];
   a341=(a304*a238);
   a342=(a324*a254);
   a341=(a341+a342);
@@ -14586,7 +14696,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a340=(a340/a121);
   a341=(a340*a321);
   a323=(a323+a341);
-  a341=arg[12]? arg[12][561] : 0;
+  a341=hg_arg12[561];
   a342=(a304*a253);
   a343=(a324*a270);
   a342=(a342+a343);
@@ -14626,7 +14736,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a341=(a341/a105);
   a342=(a341*a322);
   a323=(a323+a342);
-  a342=arg[12]? arg[12][591] : 0;
+  a342=hg_arg12[591];
   a343=(a304*a269);
   a344=(a324*a287);
   a343=(a343+a344);
@@ -14699,7 +14809,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a197=(a182*a117);
   a193=(a193+a197);
   a150=(a150-a193);
-  a193=arg[12]? arg[12][651] : 0;
+  a193=hg_arg12[651];
   a197=casadi_sq(a304);
   a323=casadi_sq(a324);
   a197=(a197+a323);
@@ -14745,17 +14855,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a193=casadi_fmax(a193,a053);
   a193=sqrt(a193);
   a150=(a150/a193);
-  a197=arg[12]? arg[12][652] : 0;
-  a323=arg[12]? arg[12][22] : 0;
+  a197=hg_arg12[652];
+  a323=hg_arg12[22];
   a323=(a323/a046);
   a343=(a323*a304);
-  a344=arg[12]? arg[12][52] : 0;
+  a344=hg_arg12[52];
   a345=(a323*a051);
   a344=(a344-a345);
   a344=(a344/a048);
   a345=(a344*a324);
   a343=(a343+a345);
-  a345=arg[12]? arg[12][82] : 0;
+  a345=hg_arg12[82];
   a346=(a323*a049);
   a347=(a344*a021);
   a346=(a346+a347);
@@ -14763,7 +14873,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a345=(a345/a076);
   a346=(a345*a325);
   a343=(a343+a346);
-  a346=arg[12]? arg[12][112] : 0;
+  a346=hg_arg12[112];
   a347=(a323*a027);
   a348=(a344*a050);
   a347=(a347+a348);
@@ -14773,7 +14883,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a346=(a346/a023);
   a347=(a346*a326);
   a343=(a343+a347);
-  a347=arg[12]? arg[12][142] : 0;
+  a347=hg_arg12[142];
   a348=(a323*a037);
   a349=(a344*a093);
   a348=(a348+a349);
@@ -14785,7 +14895,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a347=(a347/a148);
   a348=(a347*a327);
   a343=(a343+a348);
-  a348=arg[12]? arg[12][172] : 0;
+  a348=hg_arg12[172];
   a349=(a323*a024);
   a350=(a344*a068);
   a349=(a349+a350);
@@ -14799,7 +14909,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a348=(a348/a059);
   a349=(a348*a328);
   a343=(a343+a349);
-  a349=arg[12]? arg[12][202] : 0;
+  a349=hg_arg12[202];
   a350=(a323*a178);
   a351=(a344*a168);
   a350=(a350+a351);
@@ -14815,7 +14925,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a349=(a349/a005);
   a350=(a349*a329);
   a343=(a343+a350);
-  a350=arg[12]? arg[12][232] : 0;
+  a350=hg_arg12[232];
   a351=(a323*a139);
   a352=(a344*a131);
   a351=(a351+a352);
@@ -14833,7 +14943,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a350=(a350/a134);
   a351=(a350*a330);
   a343=(a343+a351);
-  a351=arg[12]? arg[12][262] : 0;
+  a351=hg_arg12[262];
   a352=(a323*a196);
   a353=(a344*a191);
   a352=(a352+a353);
@@ -14853,7 +14963,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a351=(a351/a194);
   a352=(a351*a331);
   a343=(a343+a352);
-  a352=arg[12]? arg[12][292] : 0;
+  a352=hg_arg12[292];
   a353=(a323*a022);
   a354=(a344*a034);
   a353=(a353+a354);
@@ -14875,7 +14985,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a352=(a352/a073);
   a353=(a352*a332);
   a343=(a343+a353);
-  a353=arg[12]? arg[12][322] : 0;
+  a353=hg_arg12[322];
   a354=(a323*a028);
   a355=(a344*a187);
   a354=(a354+a355);
@@ -14899,7 +15009,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a353=(a353/a097);
   a354=(a353*a333);
   a343=(a343+a354);
-  a354=arg[12]? arg[12][352] : 0;
+  a354=hg_arg12[352];
   a355=(a323*a190);
   a356=(a344*a012);
   a355=(a355+a356);
@@ -14925,7 +15035,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a354=(a354/a112);
   a355=(a354*a334);
   a343=(a343+a355);
-  a355=arg[12]? arg[12][382] : 0;
+  a355=hg_arg12[382];
   a356=(a323*a103);
   a357=(a344*a074);
   a356=(a356+a357);
@@ -14953,7 +15063,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a355=(a355/a126);
   a356=(a355*a335);
   a343=(a343+a356);
-  a356=arg[12]? arg[12][412] : 0;
+  a356=hg_arg12[412];
   a357=(a323*a149);
   a358=(a344*a200);
   a357=(a357+a358);
@@ -14983,7 +15093,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a356=(a356/a095);
   a357=(a356*a336);
   a343=(a343+a357);
-  a357=arg[12]? arg[12][442] : 0;
+  a357=hg_arg12[442];
   a358=(a323*a116);
   a359=(a344*a212);
   a358=(a358+a359);
@@ -15015,7 +15125,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a357=(a357/a129);
   a358=(a357*a337);
   a343=(a343+a358);
-  a358=arg[12]? arg[12][472] : 0;
+  a358=hg_arg12[472];
   a359=(a323*a211);
   a360=(a344*a225);
   a359=(a359+a360);
@@ -15049,7 +15159,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a358=(a358/a135);
   a359=(a358*a338);
   a343=(a343+a359);
-  a359=arg[12]? arg[12][502] : 0;
+  a359=hg_arg12[502];
   a360=(a323*a224);
   a361=(a344*a239);
   a360=(a360+a361);
@@ -15085,7 +15195,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a359=(a359/a140);
   a360=(a359*a339);
   a343=(a343+a360);
-  a360=arg[12]? arg[12][532] : 0;
+  a360=hg_arg12[532];
   a361=(a323*a238);
   a362=(a344*a254);
   a361=(a361+a362);
@@ -15123,7 +15233,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a360=(a360/a121);
   a361=(a360*a340);
   a343=(a343+a361);
-  a361=arg[12]? arg[12][562] : 0;
+  a361=hg_arg12[562];
   a362=(a323*a253);
   a363=(a344*a270);
   a362=(a362+a363);
@@ -15163,7 +15273,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a361=(a361/a105);
   a362=(a361*a341);
   a343=(a343+a362);
-  a362=arg[12]? arg[12][592] : 0;
+  a362=hg_arg12[592];
   a363=(a323*a269);
   a364=(a344*a287);
   a363=(a363+a364);
@@ -15205,7 +15315,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a362=(a362/a096);
   a363=(a362*a342);
   a343=(a343+a363);
-  a363=arg[12]? arg[12][622] : 0;
+  a363=hg_arg12[622];
   a364=(a323*a286);
   a365=(a344*a305);
   a364=(a364+a365);
@@ -15282,7 +15392,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a197*a150);
   a013=(a013+a042);
   a185=(a185-a013);
-  a013=arg[12]? arg[12][682] : 0;
+  a013=hg_arg12[682];
   a042=casadi_sq(a323);
   a343=casadi_sq(a344);
   a042=(a042+a343);
@@ -15330,17 +15440,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a013=casadi_fmax(a013,a053);
   a013=sqrt(a013);
   a185=(a185/a013);
-  a042=arg[12]? arg[12][683] : 0;
-  a343=arg[12]? arg[12][23] : 0;
+  a042=hg_arg12[683];
+  a343=hg_arg12[23];
   a343=(a343/a046);
   a364=(a343*a323);
-  a365=arg[12]? arg[12][53] : 0;
+  a365=hg_arg12[53];
   a366=(a343*a051);
   a365=(a365-a366);
   a365=(a365/a048);
   a366=(a365*a344);
   a364=(a364+a366);
-  a366=arg[12]? arg[12][83] : 0;
+  a366=hg_arg12[83];
   a367=(a343*a049);
   a368=(a365*a021);
   a367=(a367+a368);
@@ -15348,7 +15458,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a366=(a366/a076);
   a367=(a366*a345);
   a364=(a364+a367);
-  a367=arg[12]? arg[12][113] : 0;
+  a367=hg_arg12[113];
   a368=(a343*a027);
   a369=(a365*a050);
   a368=(a368+a369);
@@ -15358,7 +15468,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a367=(a367/a023);
   a368=(a367*a346);
   a364=(a364+a368);
-  a368=arg[12]? arg[12][143] : 0;
+  a368=hg_arg12[143];
   a369=(a343*a037);
   a370=(a365*a093);
   a369=(a369+a370);
@@ -15370,7 +15480,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a368=(a368/a148);
   a369=(a368*a347);
   a364=(a364+a369);
-  a369=arg[12]? arg[12][173] : 0;
+  a369=hg_arg12[173];
   a370=(a343*a024);
   a371=(a365*a068);
   a370=(a370+a371);
@@ -15384,7 +15494,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a369=(a369/a059);
   a370=(a369*a348);
   a364=(a364+a370);
-  a370=arg[12]? arg[12][203] : 0;
+  a370=hg_arg12[203];
   a371=(a343*a178);
   a372=(a365*a168);
   a371=(a371+a372);
@@ -15400,7 +15510,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a370=(a370/a005);
   a371=(a370*a349);
   a364=(a364+a371);
-  a371=arg[12]? arg[12][233] : 0;
+  a371=hg_arg12[233];
   a372=(a343*a139);
   a373=(a365*a131);
   a372=(a372+a373);
@@ -15418,7 +15528,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a371=(a371/a134);
   a372=(a371*a350);
   a364=(a364+a372);
-  a372=arg[12]? arg[12][263] : 0;
+  a372=hg_arg12[263];
   a373=(a343*a196);
   a374=(a365*a191);
   a373=(a373+a374);
@@ -15438,7 +15548,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a372=(a372/a194);
   a373=(a372*a351);
   a364=(a364+a373);
-  a373=arg[12]? arg[12][293] : 0;
+  a373=hg_arg12[293];
   a374=(a343*a022);
   a375=(a365*a034);
   a374=(a374+a375);
@@ -15460,7 +15570,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a373=(a373/a073);
   a374=(a373*a352);
   a364=(a364+a374);
-  a374=arg[12]? arg[12][323] : 0;
+  a374=hg_arg12[323];
   a375=(a343*a028);
   a376=(a365*a187);
   a375=(a375+a376);
@@ -15484,7 +15594,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a374=(a374/a097);
   a375=(a374*a353);
   a364=(a364+a375);
-  a375=arg[12]? arg[12][353] : 0;
+  a375=hg_arg12[353];
   a376=(a343*a190);
   a377=(a365*a012);
   a376=(a376+a377);
@@ -15510,7 +15620,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a375=(a375/a112);
   a376=(a375*a354);
   a364=(a364+a376);
-  a376=arg[12]? arg[12][383] : 0;
+  a376=hg_arg12[383];
   a377=(a343*a103);
   a378=(a365*a074);
   a377=(a377+a378);
@@ -15538,7 +15648,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a376=(a376/a126);
   a377=(a376*a355);
   a364=(a364+a377);
-  a377=arg[12]? arg[12][413] : 0;
+  a377=hg_arg12[413];
   a378=(a343*a149);
   a379=(a365*a200);
   a378=(a378+a379);
@@ -15568,7 +15678,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a377=(a377/a095);
   a378=(a377*a356);
   a364=(a364+a378);
-  a378=arg[12]? arg[12][443] : 0;
+  a378=hg_arg12[443];
   a379=(a343*a116);
   a380=(a365*a212);
   a379=(a379+a380);
@@ -15600,7 +15710,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a378=(a378/a129);
   a379=(a378*a357);
   a364=(a364+a379);
-  a379=arg[12]? arg[12][473] : 0;
+  a379=hg_arg12[473];
   a380=(a343*a211);
   a381=(a365*a225);
   a380=(a380+a381);
@@ -15634,7 +15744,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a379=(a379/a135);
   a380=(a379*a358);
   a364=(a364+a380);
-  a380=arg[12]? arg[12][503] : 0;
+  a380=hg_arg12[503];
   a381=(a343*a224);
   a382=(a365*a239);
   a381=(a381+a382);
@@ -15670,7 +15780,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a380=(a380/a140);
   a381=(a380*a359);
   a364=(a364+a381);
-  a381=arg[12]? arg[12][533] : 0;
+  a381=hg_arg12[533];
   a382=(a343*a238);
   a383=(a365*a254);
   a382=(a382+a383);
@@ -15708,7 +15818,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a381=(a381/a121);
   a382=(a381*a360);
   a364=(a364+a382);
-  a382=arg[12]? arg[12][563] : 0;
+  a382=hg_arg12[563];
   a383=(a343*a253);
   a384=(a365*a270);
   a383=(a383+a384);
@@ -15748,7 +15858,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a382=(a382/a105);
   a383=(a382*a361);
   a364=(a364+a383);
-  a383=arg[12]? arg[12][593] : 0;
+  a383=hg_arg12[593];
   a384=(a343*a269);
   a385=(a365*a287);
   a384=(a384+a385);
@@ -15790,7 +15900,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a383=(a383/a096);
   a384=(a383*a362);
   a364=(a364+a384);
-  a384=arg[12]? arg[12][623] : 0;
+  a384=hg_arg12[623];
   a385=(a343*a286);
   a386=(a365*a305);
   a385=(a385+a386);
@@ -15834,7 +15944,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a384=(a384/a087);
   a385=(a384*a363);
   a364=(a364+a385);
-  a385=arg[12]? arg[12][653] : 0;
+  a385=hg_arg12[653];
   a386=(a343*a304);
   a387=(a365*a324);
   a386=(a386+a387);
@@ -15915,7 +16025,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a042*a185);
   a171=(a171+a176);
   a198=(a198-a171);
-  a171=arg[12]? arg[12][713] : 0;
+  a171=hg_arg12[713];
   a176=casadi_sq(a343);
   a364=casadi_sq(a365);
   a176=(a176+a364);
@@ -15965,17 +16075,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a171=casadi_fmax(a171,a053);
   a171=sqrt(a171);
   a198=(a198/a171);
-  a176=arg[12]? arg[12][714] : 0;
-  a364=arg[12]? arg[12][24] : 0;
+  a176=hg_arg12[714];
+  a364=hg_arg12[24];
   a364=(a364/a046);
   a386=(a364*a343);
-  a387=arg[12]? arg[12][54] : 0;
+  a387=hg_arg12[54];
   a388=(a364*a051);
   a387=(a387-a388);
   a387=(a387/a048);
   a388=(a387*a365);
   a386=(a386+a388);
-  a388=arg[12]? arg[12][84] : 0;
+  a388=hg_arg12[84];
   a389=(a364*a049);
   a390=(a387*a021);
   a389=(a389+a390);
@@ -15983,7 +16093,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a388=(a388/a076);
   a389=(a388*a366);
   a386=(a386+a389);
-  a389=arg[12]? arg[12][114] : 0;
+  a389=hg_arg12[114];
   a390=(a364*a027);
   a391=(a387*a050);
   a390=(a390+a391);
@@ -15993,7 +16103,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a389=(a389/a023);
   a390=(a389*a367);
   a386=(a386+a390);
-  a390=arg[12]? arg[12][144] : 0;
+  a390=hg_arg12[144];
   a391=(a364*a037);
   a392=(a387*a093);
   a391=(a391+a392);
@@ -16005,7 +16115,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a390=(a390/a148);
   a391=(a390*a368);
   a386=(a386+a391);
-  a391=arg[12]? arg[12][174] : 0;
+  a391=hg_arg12[174];
   a392=(a364*a024);
   a393=(a387*a068);
   a392=(a392+a393);
@@ -16019,7 +16129,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a391=(a391/a059);
   a392=(a391*a369);
   a386=(a386+a392);
-  a392=arg[12]? arg[12][204] : 0;
+  a392=hg_arg12[204];
   a393=(a364*a178);
   a394=(a387*a168);
   a393=(a393+a394);
@@ -16035,7 +16145,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a392=(a392/a005);
   a393=(a392*a370);
   a386=(a386+a393);
-  a393=arg[12]? arg[12][234] : 0;
+  a393=hg_arg12[234];
   a394=(a364*a139);
   a395=(a387*a131);
   a394=(a394+a395);
@@ -16053,7 +16163,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a393=(a393/a134);
   a394=(a393*a371);
   a386=(a386+a394);
-  a394=arg[12]? arg[12][264] : 0;
+  a394=hg_arg12[264];
   a395=(a364*a196);
   a396=(a387*a191);
   a395=(a395+a396);
@@ -16073,7 +16183,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a394=(a394/a194);
   a395=(a394*a372);
   a386=(a386+a395);
-  a395=arg[12]? arg[12][294] : 0;
+  a395=hg_arg12[294];
   a396=(a364*a022);
   a397=(a387*a034);
   a396=(a396+a397);
@@ -16095,7 +16205,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a395=(a395/a073);
   a396=(a395*a373);
   a386=(a386+a396);
-  a396=arg[12]? arg[12][324] : 0;
+  a396=hg_arg12[324];
   a397=(a364*a028);
   a398=(a387*a187);
   a397=(a397+a398);
@@ -16119,7 +16229,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a396=(a396/a097);
   a397=(a396*a374);
   a386=(a386+a397);
-  a397=arg[12]? arg[12][354] : 0;
+  a397=hg_arg12[354];
   a398=(a364*a190);
   a399=(a387*a012);
   a398=(a398+a399);
@@ -16145,7 +16255,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a397=(a397/a112);
   a398=(a397*a375);
   a386=(a386+a398);
-  a398=arg[12]? arg[12][384] : 0;
+  a398=hg_arg12[384];
   a399=(a364*a103);
   a400=(a387*a074);
   a399=(a399+a400);
@@ -16173,7 +16283,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a398=(a398/a126);
   a399=(a398*a376);
   a386=(a386+a399);
-  a399=arg[12]? arg[12][414] : 0;
+  a399=hg_arg12[414];
   a400=(a364*a149);
   a401=(a387*a200);
   a400=(a400+a401);
@@ -16203,7 +16313,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a399=(a399/a095);
   a400=(a399*a377);
   a386=(a386+a400);
-  a400=arg[12]? arg[12][444] : 0;
+  a400=hg_arg12[444];
   a401=(a364*a116);
   a402=(a387*a212);
   a401=(a401+a402);
@@ -16235,7 +16345,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a400=(a400/a129);
   a401=(a400*a378);
   a386=(a386+a401);
-  a401=arg[12]? arg[12][474] : 0;
+  a401=hg_arg12[474];
   a402=(a364*a211);
   a403=(a387*a225);
   a402=(a402+a403);
@@ -16269,7 +16379,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a401=(a401/a135);
   a402=(a401*a379);
   a386=(a386+a402);
-  a402=arg[12]? arg[12][504] : 0;
+  a402=hg_arg12[504];
   a403=(a364*a224);
   a404=(a387*a239);
   a403=(a403+a404);
@@ -16305,7 +16415,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a402=(a402/a140);
   a403=(a402*a380);
   a386=(a386+a403);
-  a403=arg[12]? arg[12][534] : 0;
+  a403=hg_arg12[534];
   a404=(a364*a238);
   a405=(a387*a254);
   a404=(a404+a405);
@@ -16343,7 +16453,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a403=(a403/a121);
   a404=(a403*a381);
   a386=(a386+a404);
-  a404=arg[12]? arg[12][564] : 0;
+  a404=hg_arg12[564];
   a405=(a364*a253);
   a406=(a387*a270);
   a405=(a405+a406);
@@ -16383,7 +16493,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a404=(a404/a105);
   a405=(a404*a382);
   a386=(a386+a405);
-  a405=arg[12]? arg[12][594] : 0;
+  a405=hg_arg12[594];
   a406=(a364*a269);
   a407=(a387*a287);
   a406=(a406+a407);
@@ -16425,7 +16535,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a405=(a405/a096);
   a406=(a405*a383);
   a386=(a386+a406);
-  a406=arg[12]? arg[12][624] : 0;
+  a406=hg_arg12[624];
   a407=(a364*a286);
   a408=(a387*a305);
   a407=(a407+a408);
@@ -16469,7 +16579,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a406=(a406/a087);
   a407=(a406*a384);
   a386=(a386+a407);
-  a407=arg[12]? arg[12][654] : 0;
+  a407=hg_arg12[654];
   a408=(a364*a304);
   a409=(a387*a324);
   a408=(a408+a409);
@@ -16515,7 +16625,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a407=(a407/a193);
   a408=(a407*a385);
   a386=(a386+a408);
-  a408=arg[12]? arg[12][684] : 0;
+  a408=hg_arg12[684];
   a409=(a364*a323);
   a410=(a387*a344);
   a409=(a409+a410);
@@ -16600,7 +16710,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a176*a198);
   a180=(a180+a177);
   a152=(a152-a180);
-  a180=arg[12]? arg[12][744] : 0;
+  a180=hg_arg12[744];
   a177=casadi_sq(a364);
   a386=casadi_sq(a387);
   a177=(a177+a386);
@@ -16652,17 +16762,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a180=casadi_fmax(a180,a053);
   a180=sqrt(a180);
   a152=(a152/a180);
-  a177=arg[12]? arg[12][745] : 0;
-  a386=arg[12]? arg[12][25] : 0;
+  a177=hg_arg12[745];
+  a386=hg_arg12[25];
   a386=(a386/a046);
   a409=(a386*a364);
-  a410=arg[12]? arg[12][55] : 0;
+  a410=hg_arg12[55];
   a411=(a386*a051);
   a410=(a410-a411);
   a410=(a410/a048);
   a411=(a410*a387);
   a409=(a409+a411);
-  a411=arg[12]? arg[12][85] : 0;
+  a411=hg_arg12[85];
   a412=(a386*a049);
   a413=(a410*a021);
   a412=(a412+a413);
@@ -16670,7 +16780,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a411=(a411/a076);
   a412=(a411*a388);
   a409=(a409+a412);
-  a412=arg[12]? arg[12][115] : 0;
+  a412=hg_arg12[115];
   a413=(a386*a027);
   a414=(a410*a050);
   a413=(a413+a414);
@@ -16680,7 +16790,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a412=(a412/a023);
   a413=(a412*a389);
   a409=(a409+a413);
-  a413=arg[12]? arg[12][145] : 0;
+  a413=hg_arg12[145];
   a414=(a386*a037);
   a415=(a410*a093);
   a414=(a414+a415);
@@ -16692,7 +16802,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a413=(a413/a148);
   a414=(a413*a390);
   a409=(a409+a414);
-  a414=arg[12]? arg[12][175] : 0;
+  a414=hg_arg12[175];
   a415=(a386*a024);
   a416=(a410*a068);
   a415=(a415+a416);
@@ -16706,7 +16816,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a414=(a414/a059);
   a415=(a414*a391);
   a409=(a409+a415);
-  a415=arg[12]? arg[12][205] : 0;
+  a415=hg_arg12[205];
   a416=(a386*a178);
   a417=(a410*a168);
   a416=(a416+a417);
@@ -16722,7 +16832,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a415=(a415/a005);
   a416=(a415*a392);
   a409=(a409+a416);
-  a416=arg[12]? arg[12][235] : 0;
+  a416=hg_arg12[235];
   a417=(a386*a139);
   a418=(a410*a131);
   a417=(a417+a418);
@@ -16740,7 +16850,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a416=(a416/a134);
   a417=(a416*a393);
   a409=(a409+a417);
-  a417=arg[12]? arg[12][265] : 0;
+  a417=hg_arg12[265];
   a418=(a386*a196);
   a419=(a410*a191);
   a418=(a418+a419);
@@ -16760,7 +16870,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a417=(a417/a194);
   a418=(a417*a394);
   a409=(a409+a418);
-  a418=arg[12]? arg[12][295] : 0;
+  a418=hg_arg12[295];
   a419=(a386*a022);
   a420=(a410*a034);
   a419=(a419+a420);
@@ -16782,7 +16892,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a418=(a418/a073);
   a419=(a418*a395);
   a409=(a409+a419);
-  a419=arg[12]? arg[12][325] : 0;
+  a419=hg_arg12[325];
   a420=(a386*a028);
   a421=(a410*a187);
   a420=(a420+a421);
@@ -16806,7 +16916,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a419=(a419/a097);
   a420=(a419*a396);
   a409=(a409+a420);
-  a420=arg[12]? arg[12][355] : 0;
+  a420=hg_arg12[355];
   a421=(a386*a190);
   a422=(a410*a012);
   a421=(a421+a422);
@@ -16832,7 +16942,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a420=(a420/a112);
   a421=(a420*a397);
   a409=(a409+a421);
-  a421=arg[12]? arg[12][385] : 0;
+  a421=hg_arg12[385];
   a422=(a386*a103);
   a423=(a410*a074);
   a422=(a422+a423);
@@ -16860,7 +16970,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a421=(a421/a126);
   a422=(a421*a398);
   a409=(a409+a422);
-  a422=arg[12]? arg[12][415] : 0;
+  a422=hg_arg12[415];
   a423=(a386*a149);
   a424=(a410*a200);
   a423=(a423+a424);
@@ -16890,7 +17000,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a422=(a422/a095);
   a423=(a422*a399);
   a409=(a409+a423);
-  a423=arg[12]? arg[12][445] : 0;
+  a423=hg_arg12[445];
   a424=(a386*a116);
   a425=(a410*a212);
   a424=(a424+a425);
@@ -16922,7 +17032,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a423=(a423/a129);
   a424=(a423*a400);
   a409=(a409+a424);
-  a424=arg[12]? arg[12][475] : 0;
+  a424=hg_arg12[475];
   a425=(a386*a211);
   a426=(a410*a225);
   a425=(a425+a426);
@@ -16956,7 +17066,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a424=(a424/a135);
   a425=(a424*a401);
   a409=(a409+a425);
-  a425=arg[12]? arg[12][505] : 0;
+  a425=hg_arg12[505];
   a426=(a386*a224);
   a427=(a410*a239);
   a426=(a426+a427);
@@ -16992,7 +17102,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a425=(a425/a140);
   a426=(a425*a402);
   a409=(a409+a426);
-  a426=arg[12]? arg[12][535] : 0;
+  a426=hg_arg12[535];
   a427=(a386*a238);
   a428=(a410*a254);
   a427=(a427+a428);
@@ -17030,7 +17140,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a426=(a426/a121);
   a427=(a426*a403);
   a409=(a409+a427);
-  a427=arg[12]? arg[12][565] : 0;
+  a427=hg_arg12[565];
   a428=(a386*a253);
   a429=(a410*a270);
   a428=(a428+a429);
@@ -17070,7 +17180,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a427=(a427/a105);
   a428=(a427*a404);
   a409=(a409+a428);
-  a428=arg[12]? arg[12][595] : 0;
+  a428=hg_arg12[595];
   a429=(a386*a269);
   a430=(a410*a287);
   a429=(a429+a430);
@@ -17112,7 +17222,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a428=(a428/a096);
   a429=(a428*a405);
   a409=(a409+a429);
-  a429=arg[12]? arg[12][625] : 0;
+  a429=hg_arg12[625];
   a430=(a386*a286);
   a431=(a410*a305);
   a430=(a430+a431);
@@ -17156,7 +17266,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a429=(a429/a087);
   a430=(a429*a406);
   a409=(a409+a430);
-  a430=arg[12]? arg[12][655] : 0;
+  a430=hg_arg12[655];
   a431=(a386*a304);
   a432=(a410*a324);
   a431=(a431+a432);
@@ -17202,7 +17312,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a430=(a430/a193);
   a431=(a430*a407);
   a409=(a409+a431);
-  a431=arg[12]? arg[12][685] : 0;
+  a431=hg_arg12[685];
   a432=(a386*a323);
   a433=(a410*a344);
   a432=(a432+a433);
@@ -17250,7 +17360,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a431=(a431/a013);
   a432=(a431*a408);
   a409=(a409+a432);
-  a432=arg[12]? arg[12][715] : 0;
+  a432=hg_arg12[715];
   a433=(a386*a343);
   a434=(a410*a365);
   a433=(a433+a434);
@@ -17339,7 +17449,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a165=(a177*a152);
   a086=(a086+a165);
   a170=(a170-a086);
-  a086=arg[12]? arg[12][775] : 0;
+  a086=hg_arg12[775];
   a165=casadi_sq(a386);
   a409=casadi_sq(a410);
   a165=(a165+a409);
@@ -17393,17 +17503,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a086=casadi_fmax(a086,a053);
   a086=sqrt(a086);
   a170=(a170/a086);
-  a165=arg[12]? arg[12][776] : 0;
-  a409=arg[12]? arg[12][26] : 0;
+  a165=hg_arg12[776];
+  a409=hg_arg12[26];
   a409=(a409/a046);
   a433=(a409*a386);
-  a434=arg[12]? arg[12][56] : 0;
+  a434=hg_arg12[56];
   a435=(a409*a051);
   a434=(a434-a435);
   a434=(a434/a048);
   a435=(a434*a410);
   a433=(a433+a435);
-  a435=arg[12]? arg[12][86] : 0;
+  a435=hg_arg12[86];
   a436=(a409*a049);
   a437=(a434*a021);
   a436=(a436+a437);
@@ -17411,7 +17521,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a435=(a435/a076);
   a436=(a435*a411);
   a433=(a433+a436);
-  a436=arg[12]? arg[12][116] : 0;
+  a436=hg_arg12[116];
   a437=(a409*a027);
   a438=(a434*a050);
   a437=(a437+a438);
@@ -17421,7 +17531,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a436=(a436/a023);
   a437=(a436*a412);
   a433=(a433+a437);
-  a437=arg[12]? arg[12][146] : 0;
+  a437=hg_arg12[146];
   a438=(a409*a037);
   a439=(a434*a093);
   a438=(a438+a439);
@@ -17433,7 +17543,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a437=(a437/a148);
   a438=(a437*a413);
   a433=(a433+a438);
-  a438=arg[12]? arg[12][176] : 0;
+  a438=hg_arg12[176];
   a439=(a409*a024);
   a440=(a434*a068);
   a439=(a439+a440);
@@ -17447,7 +17557,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a438=(a438/a059);
   a439=(a438*a414);
   a433=(a433+a439);
-  a439=arg[12]? arg[12][206] : 0;
+  a439=hg_arg12[206];
   a440=(a409*a178);
   a441=(a434*a168);
   a440=(a440+a441);
@@ -17463,7 +17573,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a439=(a439/a005);
   a440=(a439*a415);
   a433=(a433+a440);
-  a440=arg[12]? arg[12][236] : 0;
+  a440=hg_arg12[236];
   a441=(a409*a139);
   a442=(a434*a131);
   a441=(a441+a442);
@@ -17481,7 +17591,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a440=(a440/a134);
   a441=(a440*a416);
   a433=(a433+a441);
-  a441=arg[12]? arg[12][266] : 0;
+  a441=hg_arg12[266];
   a442=(a409*a196);
   a443=(a434*a191);
   a442=(a442+a443);
@@ -17501,7 +17611,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a441=(a441/a194);
   a442=(a441*a417);
   a433=(a433+a442);
-  a442=arg[12]? arg[12][296] : 0;
+  a442=hg_arg12[296];
   a443=(a409*a022);
   a444=(a434*a034);
   a443=(a443+a444);
@@ -17523,7 +17633,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a442=(a442/a073);
   a443=(a442*a418);
   a433=(a433+a443);
-  a443=arg[12]? arg[12][326] : 0;
+  a443=hg_arg12[326];
   a444=(a409*a028);
   a445=(a434*a187);
   a444=(a444+a445);
@@ -17547,7 +17657,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a443=(a443/a097);
   a444=(a443*a419);
   a433=(a433+a444);
-  a444=arg[12]? arg[12][356] : 0;
+  a444=hg_arg12[356];
   a445=(a409*a190);
   a446=(a434*a012);
   a445=(a445+a446);
@@ -17573,7 +17683,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a444=(a444/a112);
   a445=(a444*a420);
   a433=(a433+a445);
-  a445=arg[12]? arg[12][386] : 0;
+  a445=hg_arg12[386];
   a446=(a409*a103);
   a447=(a434*a074);
   a446=(a446+a447);
@@ -17601,7 +17711,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a445=(a445/a126);
   a446=(a445*a421);
   a433=(a433+a446);
-  a446=arg[12]? arg[12][416] : 0;
+  a446=hg_arg12[416];
   a447=(a409*a149);
   a448=(a434*a200);
   a447=(a447+a448);
@@ -17631,7 +17741,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a446=(a446/a095);
   a447=(a446*a422);
   a433=(a433+a447);
-  a447=arg[12]? arg[12][446] : 0;
+  a447=hg_arg12[446];
   a448=(a409*a116);
   a449=(a434*a212);
   a448=(a448+a449);
@@ -17663,7 +17773,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a447=(a447/a129);
   a448=(a447*a423);
   a433=(a433+a448);
-  a448=arg[12]? arg[12][476] : 0;
+  a448=hg_arg12[476];
   a449=(a409*a211);
   a450=(a434*a225);
   a449=(a449+a450);
@@ -17697,7 +17807,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a448=(a448/a135);
   a449=(a448*a424);
   a433=(a433+a449);
-  a449=arg[12]? arg[12][506] : 0;
+  a449=hg_arg12[506];
   a450=(a409*a224);
   a451=(a434*a239);
   a450=(a450+a451);
@@ -17733,7 +17843,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a449=(a449/a140);
   a450=(a449*a425);
   a433=(a433+a450);
-  a450=arg[12]? arg[12][536] : 0;
+  a450=hg_arg12[536];
   a451=(a409*a238);
   a452=(a434*a254);
   a451=(a451+a452);
@@ -17771,7 +17881,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a450=(a450/a121);
   a451=(a450*a426);
   a433=(a433+a451);
-  a451=arg[12]? arg[12][566] : 0;
+  a451=hg_arg12[566];
   a452=(a409*a253);
   a453=(a434*a270);
   a452=(a452+a453);
@@ -17811,7 +17921,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a451=(a451/a105);
   a452=(a451*a427);
   a433=(a433+a452);
-  a452=arg[12]? arg[12][596] : 0;
+  a452=hg_arg12[596];
   a453=(a409*a269);
   a454=(a434*a287);
   a453=(a453+a454);
@@ -17853,7 +17963,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a452=(a452/a096);
   a453=(a452*a428);
   a433=(a433+a453);
-  a453=arg[12]? arg[12][626] : 0;
+  a453=hg_arg12[626];
   a454=(a409*a286);
   a455=(a434*a305);
   a454=(a454+a455);
@@ -17897,7 +18007,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a453=(a453/a087);
   a454=(a453*a429);
   a433=(a433+a454);
-  a454=arg[12]? arg[12][656] : 0;
+  a454=hg_arg12[656];
   a455=(a409*a304);
   a456=(a434*a324);
   a455=(a455+a456);
@@ -17943,7 +18053,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a454=(a454/a193);
   a455=(a454*a430);
   a433=(a433+a455);
-  a455=arg[12]? arg[12][686] : 0;
+  a455=hg_arg12[686];
   a456=(a409*a323);
   a457=(a434*a344);
   a456=(a456+a457);
@@ -17991,7 +18101,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a455=(a455/a013);
   a456=(a455*a431);
   a433=(a433+a456);
-  a456=arg[12]? arg[12][716] : 0;
+  a456=hg_arg12[716];
   a457=(a409*a343);
   a458=(a434*a365);
   a457=(a457+a458);
@@ -18041,7 +18151,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a456=(a456/a171);
   a457=(a456*a432);
   a433=(a433+a457);
-  a457=arg[12]? arg[12][746] : 0;
+  a457=hg_arg12[746];
   a458=(a409*a364);
   a459=(a434*a387);
   a458=(a458+a459);
@@ -18134,7 +18244,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=(a165*a170);
   a109=(a109+a164);
   a166=(a166-a109);
-  a109=arg[12]? arg[12][806] : 0;
+  a109=hg_arg12[806];
   a164=casadi_sq(a409);
   a433=casadi_sq(a434);
   a164=(a164+a433);
@@ -18190,17 +18300,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=casadi_fmax(a109,a053);
   a109=sqrt(a109);
   a166=(a166/a109);
-  a164=arg[12]? arg[12][807] : 0;
-  a433=arg[12]? arg[12][27] : 0;
+  a164=hg_arg12[807];
+  a433=hg_arg12[27];
   a433=(a433/a046);
   a458=(a433*a409);
-  a459=arg[12]? arg[12][57] : 0;
+  a459=hg_arg12[57];
   a460=(a433*a051);
   a459=(a459-a460);
   a459=(a459/a048);
   a460=(a459*a434);
   a458=(a458+a460);
-  a460=arg[12]? arg[12][87] : 0;
+  a460=hg_arg12[87];
   a461=(a433*a049);
   a462=(a459*a021);
   a461=(a461+a462);
@@ -18208,7 +18318,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a460=(a460/a076);
   a461=(a460*a435);
   a458=(a458+a461);
-  a461=arg[12]? arg[12][117] : 0;
+  a461=hg_arg12[117];
   a462=(a433*a027);
   a463=(a459*a050);
   a462=(a462+a463);
@@ -18218,7 +18328,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a461=(a461/a023);
   a462=(a461*a436);
   a458=(a458+a462);
-  a462=arg[12]? arg[12][147] : 0;
+  a462=hg_arg12[147];
   a463=(a433*a037);
   a464=(a459*a093);
   a463=(a463+a464);
@@ -18230,7 +18340,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a462=(a462/a148);
   a463=(a462*a437);
   a458=(a458+a463);
-  a463=arg[12]? arg[12][177] : 0;
+  a463=hg_arg12[177];
   a464=(a433*a024);
   a465=(a459*a068);
   a464=(a464+a465);
@@ -18244,7 +18354,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a463=(a463/a059);
   a464=(a463*a438);
   a458=(a458+a464);
-  a464=arg[12]? arg[12][207] : 0;
+  a464=hg_arg12[207];
   a465=(a433*a178);
   a466=(a459*a168);
   a465=(a465+a466);
@@ -18260,7 +18370,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a464=(a464/a005);
   a465=(a464*a439);
   a458=(a458+a465);
-  a465=arg[12]? arg[12][237] : 0;
+  a465=hg_arg12[237];
   a466=(a433*a139);
   a467=(a459*a131);
   a466=(a466+a467);
@@ -18278,7 +18388,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a465=(a465/a134);
   a466=(a465*a440);
   a458=(a458+a466);
-  a466=arg[12]? arg[12][267] : 0;
+  a466=hg_arg12[267];
   a467=(a433*a196);
   a468=(a459*a191);
   a467=(a467+a468);
@@ -18298,7 +18408,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a466=(a466/a194);
   a467=(a466*a441);
   a458=(a458+a467);
-  a467=arg[12]? arg[12][297] : 0;
+  a467=hg_arg12[297];
   a468=(a433*a022);
   a469=(a459*a034);
   a468=(a468+a469);
@@ -18320,7 +18430,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a467=(a467/a073);
   a468=(a467*a442);
   a458=(a458+a468);
-  a468=arg[12]? arg[12][327] : 0;
+  a468=hg_arg12[327];
   a469=(a433*a028);
   a470=(a459*a187);
   a469=(a469+a470);
@@ -18344,7 +18454,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a468=(a468/a097);
   a469=(a468*a443);
   a458=(a458+a469);
-  a469=arg[12]? arg[12][357] : 0;
+  a469=hg_arg12[357];
   a470=(a433*a190);
   a471=(a459*a012);
   a470=(a470+a471);
@@ -18370,7 +18480,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a469=(a469/a112);
   a470=(a469*a444);
   a458=(a458+a470);
-  a470=arg[12]? arg[12][387] : 0;
+  a470=hg_arg12[387];
   a471=(a433*a103);
   a472=(a459*a074);
   a471=(a471+a472);
@@ -18398,7 +18508,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a470=(a470/a126);
   a471=(a470*a445);
   a458=(a458+a471);
-  a471=arg[12]? arg[12][417] : 0;
+  a471=hg_arg12[417];
   a472=(a433*a149);
   a473=(a459*a200);
   a472=(a472+a473);
@@ -18428,7 +18538,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a471=(a471/a095);
   a472=(a471*a446);
   a458=(a458+a472);
-  a472=arg[12]? arg[12][447] : 0;
+  a472=hg_arg12[447];
   a473=(a433*a116);
   a474=(a459*a212);
   a473=(a473+a474);
@@ -18460,7 +18570,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a472=(a472/a129);
   a473=(a472*a447);
   a458=(a458+a473);
-  a473=arg[12]? arg[12][477] : 0;
+  a473=hg_arg12[477];
   a474=(a433*a211);
   a475=(a459*a225);
   a474=(a474+a475);
@@ -18494,7 +18604,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a473=(a473/a135);
   a474=(a473*a448);
   a458=(a458+a474);
-  a474=arg[12]? arg[12][507] : 0;
+  a474=hg_arg12[507];
   a475=(a433*a224);
   a476=(a459*a239);
   a475=(a475+a476);
@@ -18530,7 +18640,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a474=(a474/a140);
   a475=(a474*a449);
   a458=(a458+a475);
-  a475=arg[12]? arg[12][537] : 0;
+  a475=hg_arg12[537];
   a476=(a433*a238);
   a477=(a459*a254);
   a476=(a476+a477);
@@ -18568,7 +18678,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a475=(a475/a121);
   a476=(a475*a450);
   a458=(a458+a476);
-  a476=arg[12]? arg[12][567] : 0;
+  a476=hg_arg12[567];
   a477=(a433*a253);
   a478=(a459*a270);
   a477=(a477+a478);
@@ -18608,7 +18718,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a476=(a476/a105);
   a477=(a476*a451);
   a458=(a458+a477);
-  a477=arg[12]? arg[12][597] : 0;
+  a477=hg_arg12[597];
   a478=(a433*a269);
   a479=(a459*a287);
   a478=(a478+a479);
@@ -18650,7 +18760,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a477=(a477/a096);
   a478=(a477*a452);
   a458=(a458+a478);
-  a478=arg[12]? arg[12][627] : 0;
+  a478=hg_arg12[627];
   a479=(a433*a286);
   a480=(a459*a305);
   a479=(a479+a480);
@@ -18694,7 +18804,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a478=(a478/a087);
   a479=(a478*a453);
   a458=(a458+a479);
-  a479=arg[12]? arg[12][657] : 0;
+  a479=hg_arg12[657];
   a480=(a433*a304);
   a481=(a459*a324);
   a480=(a480+a481);
@@ -18740,7 +18850,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a479=(a479/a193);
   a480=(a479*a454);
   a458=(a458+a480);
-  a480=arg[12]? arg[12][687] : 0;
+  a480=hg_arg12[687];
   a481=(a433*a323);
   a482=(a459*a344);
   a481=(a481+a482);
@@ -18788,7 +18898,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a480=(a480/a013);
   a481=(a480*a455);
   a458=(a458+a481);
-  a481=arg[12]? arg[12][717] : 0;
+  a481=hg_arg12[717];
   a482=(a433*a343);
   a483=(a459*a365);
   a482=(a482+a483);
@@ -18838,7 +18948,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a481=(a481/a171);
   a482=(a481*a456);
   a458=(a458+a482);
-  a482=arg[12]? arg[12][747] : 0;
+  a482=hg_arg12[747];
   a483=(a433*a364);
   a484=(a459*a387);
   a483=(a483+a484);
@@ -18890,7 +19000,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a482=(a482/a180);
   a483=(a482*a457);
   a458=(a458+a483);
-  a483=arg[12]? arg[12][777] : 0;
+  a483=hg_arg12[777];
   a484=(a433*a386);
   a485=(a459*a410);
   a484=(a484+a485);
@@ -18987,7 +19097,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a164*a166);
   a043=(a043+a083);
   a033=(a033-a043);
-  a043=arg[12]? arg[12][837] : 0;
+  a043=hg_arg12[837];
   a083=casadi_sq(a433);
   a458=casadi_sq(a459);
   a083=(a083+a458);
@@ -19045,17 +19155,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a043=casadi_fmax(a043,a053);
   a043=sqrt(a043);
   a033=(a033/a043);
-  a083=arg[12]? arg[12][838] : 0;
-  a458=arg[12]? arg[12][28] : 0;
+  a083=hg_arg12[838];
+  a458=hg_arg12[28];
   a458=(a458/a046);
   a484=(a458*a433);
-  a485=arg[12]? arg[12][58] : 0;
+  a485=hg_arg12[58];
   a486=(a458*a051);
   a485=(a485-a486);
   a485=(a485/a048);
   a486=(a485*a459);
   a484=(a484+a486);
-  a486=arg[12]? arg[12][88] : 0;
+  a486=hg_arg12[88];
   a487=(a458*a049);
   a488=(a485*a021);
   a487=(a487+a488);
@@ -19063,7 +19173,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a486=(a486/a076);
   a487=(a486*a460);
   a484=(a484+a487);
-  a487=arg[12]? arg[12][118] : 0;
+  a487=hg_arg12[118];
   a488=(a458*a027);
   a489=(a485*a050);
   a488=(a488+a489);
@@ -19073,7 +19183,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a487=(a487/a023);
   a488=(a487*a461);
   a484=(a484+a488);
-  a488=arg[12]? arg[12][148] : 0;
+  a488=hg_arg12[148];
   a489=(a458*a037);
   a490=(a485*a093);
   a489=(a489+a490);
@@ -19085,7 +19195,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a488=(a488/a148);
   a489=(a488*a462);
   a484=(a484+a489);
-  a489=arg[12]? arg[12][178] : 0;
+  a489=hg_arg12[178];
   a490=(a458*a024);
   a491=(a485*a068);
   a490=(a490+a491);
@@ -19099,7 +19209,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a489=(a489/a059);
   a490=(a489*a463);
   a484=(a484+a490);
-  a490=arg[12]? arg[12][208] : 0;
+  a490=hg_arg12[208];
   a491=(a458*a178);
   a492=(a485*a168);
   a491=(a491+a492);
@@ -19115,7 +19225,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a490=(a490/a005);
   a491=(a490*a464);
   a484=(a484+a491);
-  a491=arg[12]? arg[12][238] : 0;
+  a491=hg_arg12[238];
   a492=(a458*a139);
   a493=(a485*a131);
   a492=(a492+a493);
@@ -19133,7 +19243,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a491=(a491/a134);
   a492=(a491*a465);
   a484=(a484+a492);
-  a492=arg[12]? arg[12][268] : 0;
+  a492=hg_arg12[268];
   a493=(a458*a196);
   a494=(a485*a191);
   a493=(a493+a494);
@@ -19153,7 +19263,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a492=(a492/a194);
   a493=(a492*a466);
   a484=(a484+a493);
-  a493=arg[12]? arg[12][298] : 0;
+  a493=hg_arg12[298];
   a494=(a458*a022);
   a495=(a485*a034);
   a494=(a494+a495);
@@ -19175,7 +19285,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a493=(a493/a073);
   a494=(a493*a467);
   a484=(a484+a494);
-  a494=arg[12]? arg[12][328] : 0;
+  a494=hg_arg12[328];
   a495=(a458*a028);
   a496=(a485*a187);
   a495=(a495+a496);
@@ -19199,7 +19309,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a494=(a494/a097);
   a495=(a494*a468);
   a484=(a484+a495);
-  a495=arg[12]? arg[12][358] : 0;
+  a495=hg_arg12[358];
   a496=(a458*a190);
   a497=(a485*a012);
   a496=(a496+a497);
@@ -19225,7 +19335,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a495=(a495/a112);
   a496=(a495*a469);
   a484=(a484+a496);
-  a496=arg[12]? arg[12][388] : 0;
+  a496=hg_arg12[388];
   a497=(a458*a103);
   a498=(a485*a074);
   a497=(a497+a498);
@@ -19253,7 +19363,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a496=(a496/a126);
   a497=(a496*a470);
   a484=(a484+a497);
-  a497=arg[12]? arg[12][418] : 0;
+  a497=hg_arg12[418];
   a498=(a458*a149);
   a499=(a485*a200);
   a498=(a498+a499);
@@ -19283,7 +19393,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a497=(a497/a095);
   a498=(a497*a471);
   a484=(a484+a498);
-  a498=arg[12]? arg[12][448] : 0;
+  a498=hg_arg12[448];
   a499=(a458*a116);
   a500=(a485*a212);
   a499=(a499+a500);
@@ -19315,7 +19425,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a498=(a498/a129);
   a499=(a498*a472);
   a484=(a484+a499);
-  a499=arg[12]? arg[12][478] : 0;
+  a499=hg_arg12[478];
   a500=(a458*a211);
   a501=(a485*a225);
   a500=(a500+a501);
@@ -19349,7 +19459,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a499=(a499/a135);
   a500=(a499*a473);
   a484=(a484+a500);
-  a500=arg[12]? arg[12][508] : 0;
+  a500=hg_arg12[508];
   a501=(a458*a224);
   a502=(a485*a239);
   a501=(a501+a502);
@@ -19385,7 +19495,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a500=(a500/a140);
   a501=(a500*a474);
   a484=(a484+a501);
-  a501=arg[12]? arg[12][538] : 0;
+  a501=hg_arg12[538];
   a502=(a458*a238);
   a503=(a485*a254);
   a502=(a502+a503);
@@ -19423,7 +19533,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a501=(a501/a121);
   a502=(a501*a475);
   a484=(a484+a502);
-  a502=arg[12]? arg[12][568] : 0;
+  a502=hg_arg12[568];
   a503=(a458*a253);
   a504=(a485*a270);
   a503=(a503+a504);
@@ -19463,7 +19573,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a502=(a502/a105);
   a503=(a502*a476);
   a484=(a484+a503);
-  a503=arg[12]? arg[12][598] : 0;
+  a503=hg_arg12[598];
   a504=(a458*a269);
   a505=(a485*a287);
   a504=(a504+a505);
@@ -19505,7 +19615,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a503=(a503/a096);
   a504=(a503*a477);
   a484=(a484+a504);
-  a504=arg[12]? arg[12][628] : 0;
+  a504=hg_arg12[628];
   a505=(a458*a286);
   a506=(a485*a305);
   a505=(a505+a506);
@@ -19549,7 +19659,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a504=(a504/a087);
   a505=(a504*a478);
   a484=(a484+a505);
-  a505=arg[12]? arg[12][658] : 0;
+  a505=hg_arg12[658];
   a506=(a458*a304);
   a507=(a485*a324);
   a506=(a506+a507);
@@ -19595,7 +19705,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a505=(a505/a193);
   a506=(a505*a479);
   a484=(a484+a506);
-  a506=arg[12]? arg[12][688] : 0;
+  a506=hg_arg12[688];
   a507=(a458*a323);
   a508=(a485*a344);
   a507=(a507+a508);
@@ -19643,7 +19753,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a506=(a506/a013);
   a507=(a506*a480);
   a484=(a484+a507);
-  a507=arg[12]? arg[12][718] : 0;
+  a507=hg_arg12[718];
   a508=(a458*a343);
   a509=(a485*a365);
   a508=(a508+a509);
@@ -19693,7 +19803,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a507=(a507/a171);
   a508=(a507*a481);
   a484=(a484+a508);
-  a508=arg[12]? arg[12][748] : 0;
+  a508=hg_arg12[748];
   a509=(a458*a364);
   a510=(a485*a387);
   a509=(a509+a510);
@@ -19745,7 +19855,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a508=(a508/a180);
   a509=(a508*a482);
   a484=(a484+a509);
-  a509=arg[12]? arg[12][778] : 0;
+  a509=hg_arg12[778];
   a510=(a458*a386);
   a511=(a485*a410);
   a510=(a510+a511);
@@ -19799,7 +19909,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a509=(a509/a086);
   a510=(a509*a483);
   a484=(a484+a510);
-  a510=arg[12]? arg[12][808] : 0;
+  a510=hg_arg12[808];
   a511=(a458*a409);
   a512=(a485*a434);
   a511=(a511+a512);
@@ -19900,7 +20010,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a081=(a083*a033);
   a057=(a057+a081);
   a015=(a015-a057);
-  a057=arg[12]? arg[12][868] : 0;
+  a057=hg_arg12[868];
   a081=casadi_sq(a458);
   a484=casadi_sq(a485);
   a081=(a081+a484);
@@ -19960,17 +20070,17 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a057=casadi_fmax(a057,a053);
   a057=sqrt(a057);
   a015=(a015/a057);
-  a081=arg[12]? arg[12][869] : 0;
-  a484=arg[12]? arg[12][29] : 0;
+  a081=hg_arg12[869];
+  a484=hg_arg12[29];
   a484=(a484/a046);
   a511=(a484*a458);
-  a512=arg[12]? arg[12][59] : 0;
+  a512=hg_arg12[59];
   a513=(a484*a051);
   a512=(a512-a513);
   a512=(a512/a048);
   a513=(a512*a485);
   a511=(a511+a513);
-  a513=arg[12]? arg[12][89] : 0;
+  a513=hg_arg12[89];
   a514=(a484*a049);
   a515=(a512*a021);
   a514=(a514+a515);
@@ -19978,7 +20088,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a513=(a513/a076);
   a514=(a513*a486);
   a511=(a511+a514);
-  a514=arg[12]? arg[12][119] : 0;
+  a514=hg_arg12[119];
   a515=(a484*a027);
   a516=(a512*a050);
   a515=(a515+a516);
@@ -19988,7 +20098,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a514=(a514/a023);
   a515=(a514*a487);
   a511=(a511+a515);
-  a515=arg[12]? arg[12][149] : 0;
+  a515=hg_arg12[149];
   a516=(a484*a037);
   a517=(a512*a093);
   a516=(a516+a517);
@@ -20000,7 +20110,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a515=(a515/a148);
   a516=(a515*a488);
   a511=(a511+a516);
-  a516=arg[12]? arg[12][179] : 0;
+  a516=hg_arg12[179];
   a517=(a484*a024);
   a518=(a512*a068);
   a517=(a517+a518);
@@ -20014,7 +20124,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a516=(a516/a059);
   a517=(a516*a489);
   a511=(a511+a517);
-  a517=arg[12]? arg[12][209] : 0;
+  a517=hg_arg12[209];
   a518=(a484*a178);
   a519=(a512*a168);
   a518=(a518+a519);
@@ -20030,7 +20140,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a517=(a517/a005);
   a518=(a517*a490);
   a511=(a511+a518);
-  a518=arg[12]? arg[12][239] : 0;
+  a518=hg_arg12[239];
   a519=(a484*a139);
   a520=(a512*a131);
   a519=(a519+a520);
@@ -20048,7 +20158,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a518=(a518/a134);
   a519=(a518*a491);
   a511=(a511+a519);
-  a519=arg[12]? arg[12][269] : 0;
+  a519=hg_arg12[269];
   a520=(a484*a196);
   a521=(a512*a191);
   a520=(a520+a521);
@@ -20068,7 +20178,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a519=(a519/a194);
   a520=(a519*a492);
   a511=(a511+a520);
-  a520=arg[12]? arg[12][299] : 0;
+  a520=hg_arg12[299];
   a521=(a484*a022);
   a522=(a512*a034);
   a521=(a521+a522);
@@ -20090,7 +20200,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a520=(a520/a073);
   a521=(a520*a493);
   a511=(a511+a521);
-  a521=arg[12]? arg[12][329] : 0;
+  a521=hg_arg12[329];
   a522=(a484*a028);
   a523=(a512*a187);
   a522=(a522+a523);
@@ -20114,7 +20224,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a521=(a521/a097);
   a522=(a521*a494);
   a511=(a511+a522);
-  a522=arg[12]? arg[12][359] : 0;
+  a522=hg_arg12[359];
   a523=(a484*a190);
   a524=(a512*a012);
   a523=(a523+a524);
@@ -20140,7 +20250,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a522=(a522/a112);
   a523=(a522*a495);
   a511=(a511+a523);
-  a523=arg[12]? arg[12][389] : 0;
+  a523=hg_arg12[389];
   a524=(a484*a103);
   a525=(a512*a074);
   a524=(a524+a525);
@@ -20168,7 +20278,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a523=(a523/a126);
   a524=(a523*a496);
   a511=(a511+a524);
-  a524=arg[12]? arg[12][419] : 0;
+  a524=hg_arg12[419];
   a525=(a484*a149);
   a526=(a512*a200);
   a525=(a525+a526);
@@ -20198,7 +20308,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a524=(a524/a095);
   a525=(a524*a497);
   a511=(a511+a525);
-  a525=arg[12]? arg[12][449] : 0;
+  a525=hg_arg12[449];
   a526=(a484*a116);
   a527=(a512*a212);
   a526=(a526+a527);
@@ -20230,7 +20340,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a525=(a525/a129);
   a526=(a525*a498);
   a511=(a511+a526);
-  a526=arg[12]? arg[12][479] : 0;
+  a526=hg_arg12[479];
   a527=(a484*a211);
   a528=(a512*a225);
   a527=(a527+a528);
@@ -20264,7 +20374,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a526=(a526/a135);
   a527=(a526*a499);
   a511=(a511+a527);
-  a527=arg[12]? arg[12][509] : 0;
+  a527=hg_arg12[509];
   a528=(a484*a224);
   a529=(a512*a239);
   a528=(a528+a529);
@@ -20300,7 +20410,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a527=(a527/a140);
   a528=(a527*a500);
   a511=(a511+a528);
-  a528=arg[12]? arg[12][539] : 0;
+  a528=hg_arg12[539];
   a529=(a484*a238);
   a530=(a512*a254);
   a529=(a529+a530);
@@ -20338,7 +20448,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a528=(a528/a121);
   a529=(a528*a501);
   a511=(a511+a529);
-  a529=arg[12]? arg[12][569] : 0;
+  a529=hg_arg12[569];
   a530=(a484*a253);
   a531=(a512*a270);
   a530=(a530+a531);
@@ -20378,7 +20488,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a529=(a529/a105);
   a530=(a529*a502);
   a511=(a511+a530);
-  a530=arg[12]? arg[12][599] : 0;
+  a530=hg_arg12[599];
   a531=(a484*a269);
   a532=(a512*a287);
   a531=(a531+a532);
@@ -20420,7 +20530,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a530=(a530/a096);
   a531=(a530*a503);
   a511=(a511+a531);
-  a531=arg[12]? arg[12][629] : 0;
+  a531=hg_arg12[629];
   a532=(a484*a286);
   a533=(a512*a305);
   a532=(a532+a533);
@@ -20464,7 +20574,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a531=(a531/a087);
   a532=(a531*a504);
   a511=(a511+a532);
-  a532=arg[12]? arg[12][659] : 0;
+  a532=hg_arg12[659];
   a533=(a484*a304);
   a534=(a512*a324);
   a533=(a533+a534);
@@ -20510,7 +20620,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a532=(a532/a193);
   a533=(a532*a505);
   a511=(a511+a533);
-  a533=arg[12]? arg[12][689] : 0;
+  a533=hg_arg12[689];
   a534=(a484*a323);
   a535=(a512*a344);
   a534=(a534+a535);
@@ -20558,7 +20668,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a533=(a533/a013);
   a534=(a533*a506);
   a511=(a511+a534);
-  a534=arg[12]? arg[12][719] : 0;
+  a534=hg_arg12[719];
   a535=(a484*a343);
   a536=(a512*a365);
   a535=(a535+a536);
@@ -20608,7 +20718,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a534=(a534/a171);
   a535=(a534*a507);
   a511=(a511+a535);
-  a535=arg[12]? arg[12][749] : 0;
+  a535=hg_arg12[749];
   a536=(a484*a364);
   a537=(a512*a387);
   a536=(a536+a537);
@@ -20660,7 +20770,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a535=(a535/a180);
   a536=(a535*a508);
   a511=(a511+a536);
-  a536=arg[12]? arg[12][779] : 0;
+  a536=hg_arg12[779];
   a537=(a484*a386);
   a538=(a512*a410);
   a537=(a537+a538);
@@ -20714,7 +20824,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a536=(a536/a086);
   a537=(a536*a509);
   a511=(a511+a537);
-  a537=arg[12]? arg[12][809] : 0;
+  a537=hg_arg12[809];
   a538=(a484*a409);
   a539=(a512*a434);
   a538=(a538+a539);
@@ -20770,7 +20880,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a537=(a537/a109);
   a538=(a537*a510);
   a511=(a511+a538);
-  a538=arg[12]? arg[12][839] : 0;
+  a538=hg_arg12[839];
   a539=(a484*a433);
   a540=(a512*a459);
   a539=(a539+a540);
@@ -20875,7 +20985,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a081*a015);
   a106=(a106+a026);
   a122=(a122-a106);
-  a106=arg[12]? arg[12][899] : 0;
+  a106=hg_arg12[899];
   a026=casadi_sq(a484);
   a054=casadi_sq(a512);
   a026=(a026+a054);
@@ -21830,102 +21940,102 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022/a046);
   a046=(a060*a022);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][3]=a061;
-  a061=arg[7]? arg[7][4] : 0;
+  if (hg_res9) hg_res9[3]=a061;
+  a061=hg_arg7[4];
   a046=(a060*a034);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][4]=a061;
-  a061=arg[7]? arg[7][5] : 0;
+  if (hg_res9) hg_res9[4]=a061;
+  a061=hg_arg7[5];
   a046=(a060*a044);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][5]=a061;
-  a061=arg[7]? arg[7][6] : 0;
+  if (hg_res9) hg_res9[5]=a061;
+  a061=hg_arg7[6];
   a046=(a060*a077);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][6]=a061;
-  a061=arg[7]? arg[7][7] : 0;
+  if (hg_res9) hg_res9[6]=a061;
+  a061=hg_arg7[7];
   a046=(a060*a038);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][7]=a061;
-  a061=arg[7]? arg[7][8] : 0;
+  if (hg_res9) hg_res9[7]=a061;
+  a061=hg_arg7[8];
   a046=(a060*a030);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][8]=a061;
-  a061=arg[7]? arg[7][9] : 0;
+  if (hg_res9) hg_res9[8]=a061;
+  a061=hg_arg7[9];
   a046=(a060*a088);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][9]=a061;
-  a061=arg[7]? arg[7][10] : 0;
+  if (hg_res9) hg_res9[9]=a061;
+  a061=hg_arg7[10];
   a046=(a060*a124);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][10]=a061;
-  a061=arg[7]? arg[7][11] : 0;
+  if (hg_res9) hg_res9[10]=a061;
+  a061=hg_arg7[11];
   a046=(a060*a072);
   a061=(a061+a046);
-  if (res[9]!=0) res[9][11]=a061;
+  if (hg_res9) hg_res9[11]=a061;
   a061=(a060*a064);
   a018=(a018-a061);
-  if (res[9]!=0) res[9][12]=a018;
+  if (hg_res9) hg_res9[12]=a018;
   a018=(a060*a066);
   a099=(a099-a018);
-  if (res[9]!=0) res[9][13]=a099;
+  if (hg_res9) hg_res9[13]=a099;
   a099=(a060*a039);
   a114=(a114-a099);
-  if (res[9]!=0) res[9][14]=a114;
+  if (hg_res9) hg_res9[14]=a114;
   a114=(a060*a104);
   a128=(a128-a114);
-  if (res[9]!=0) res[9][15]=a128;
+  if (hg_res9) hg_res9[15]=a128;
   a128=(a060*a115);
   a084=(a084-a128);
-  if (res[9]!=0) res[9][16]=a084;
+  if (hg_res9) hg_res9[16]=a084;
   a084=(a060*a102);
   a132=(a132-a084);
-  if (res[9]!=0) res[9][17]=a132;
+  if (hg_res9) hg_res9[17]=a132;
   a132=(a060*a080);
   a137=(a137-a132);
-  if (res[9]!=0) res[9][18]=a137;
+  if (hg_res9) hg_res9[18]=a137;
   a137=(a060*a138);
   a142=(a142-a137);
-  if (res[9]!=0) res[9][19]=a142;
+  if (hg_res9) hg_res9[19]=a142;
   a142=(a060*a125);
   a143=(a143-a142);
-  if (res[9]!=0) res[9][20]=a143;
+  if (hg_res9) hg_res9[20]=a143;
   a143=(a060*a133);
   a146=(a146-a143);
-  if (res[9]!=0) res[9][21]=a146;
+  if (hg_res9) hg_res9[21]=a146;
   a146=(a060*a144);
   a147=(a147-a146);
-  if (res[9]!=0) res[9][22]=a147;
+  if (hg_res9) hg_res9[22]=a147;
   a147=(a060*a117);
   a183=(a183-a147);
-  if (res[9]!=0) res[9][23]=a183;
+  if (hg_res9) hg_res9[23]=a183;
   a183=(a060*a150);
   a195=(a195-a183);
-  if (res[9]!=0) res[9][24]=a195;
+  if (hg_res9) hg_res9[24]=a195;
   a195=(a060*a185);
   a175=(a175-a195);
-  if (res[9]!=0) res[9][25]=a175;
+  if (hg_res9) hg_res9[25]=a175;
   a175=(a060*a198);
   a019=(a019-a175);
-  if (res[9]!=0) res[9][26]=a019;
+  if (hg_res9) hg_res9[26]=a019;
   a019=(a060*a152);
   a172=(a172-a019);
-  if (res[9]!=0) res[9][27]=a172;
+  if (hg_res9) hg_res9[27]=a172;
   a172=(a060*a170);
   a089=(a089-a172);
-  if (res[9]!=0) res[9][28]=a089;
+  if (hg_res9) hg_res9[28]=a089;
   a089=(a060*a166);
   a160=(a160-a089);
-  if (res[9]!=0) res[9][29]=a160;
+  if (hg_res9) hg_res9[29]=a160;
   a160=(a060*a033);
   a082=(a082-a160);
-  if (res[9]!=0) res[9][30]=a082;
+  if (hg_res9) hg_res9[30]=a082;
   a082=(a060*a015);
   a090=(a090-a082);
-  if (res[9]!=0) res[9][31]=a090;
+  if (hg_res9) hg_res9[31]=a090;
   a060=(a060*a122);
   a055=(a055-a060);
-  if (res[9]!=0) res[9][32]=a055;
+  if (hg_res9) hg_res9[32]=a055;
   a055=6.6600000000000001e-03;
   a060=1.5107400000000000e-02;
   a090=2.5742858747515007e-01;
@@ -22159,58 +22269,58 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a071/a175);
   a052=casadi_fmin(a052,a071);
   a151=casadi_fmin(a151,a052);
-  if (res[10]!=0) res[10][0]=a151;
-  if (res[11]!=0) res[11][0]=a022;
-  if (res[11]!=0) res[11][1]=a034;
-  if (res[11]!=0) res[11][2]=a044;
-  if (res[11]!=0) res[11][3]=a077;
-  if (res[11]!=0) res[11][4]=a038;
-  if (res[11]!=0) res[11][5]=a030;
-  if (res[11]!=0) res[11][6]=a088;
-  if (res[11]!=0) res[11][7]=a124;
-  if (res[11]!=0) res[11][8]=a072;
+  if (hg_res10) hg_res10[0]=a151;
+  if (hg_res11) hg_res11[0]=a022;
+  if (hg_res11) hg_res11[1]=a034;
+  if (hg_res11) hg_res11[2]=a044;
+  if (hg_res11) hg_res11[3]=a077;
+  if (hg_res11) hg_res11[4]=a038;
+  if (hg_res11) hg_res11[5]=a030;
+  if (hg_res11) hg_res11[6]=a088;
+  if (hg_res11) hg_res11[7]=a124;
+  if (hg_res11) hg_res11[8]=a072;
   a064=(-a064);
-  if (res[11]!=0) res[11][9]=a064;
+  if (hg_res11) hg_res11[9]=a064;
   a066=(-a066);
-  if (res[11]!=0) res[11][10]=a066;
+  if (hg_res11) hg_res11[10]=a066;
   a039=(-a039);
-  if (res[11]!=0) res[11][11]=a039;
+  if (hg_res11) hg_res11[11]=a039;
   a104=(-a104);
-  if (res[11]!=0) res[11][12]=a104;
+  if (hg_res11) hg_res11[12]=a104;
   a115=(-a115);
-  if (res[11]!=0) res[11][13]=a115;
+  if (hg_res11) hg_res11[13]=a115;
   a102=(-a102);
-  if (res[11]!=0) res[11][14]=a102;
+  if (hg_res11) hg_res11[14]=a102;
   a080=(-a080);
-  if (res[11]!=0) res[11][15]=a080;
+  if (hg_res11) hg_res11[15]=a080;
   a138=(-a138);
-  if (res[11]!=0) res[11][16]=a138;
+  if (hg_res11) hg_res11[16]=a138;
   a125=(-a125);
-  if (res[11]!=0) res[11][17]=a125;
+  if (hg_res11) hg_res11[17]=a125;
   a133=(-a133);
-  if (res[11]!=0) res[11][18]=a133;
+  if (hg_res11) hg_res11[18]=a133;
   a144=(-a144);
-  if (res[11]!=0) res[11][19]=a144;
+  if (hg_res11) hg_res11[19]=a144;
   a117=(-a117);
-  if (res[11]!=0) res[11][20]=a117;
+  if (hg_res11) hg_res11[20]=a117;
   a150=(-a150);
-  if (res[11]!=0) res[11][21]=a150;
+  if (hg_res11) hg_res11[21]=a150;
   a185=(-a185);
-  if (res[11]!=0) res[11][22]=a185;
+  if (hg_res11) hg_res11[22]=a185;
   a198=(-a198);
-  if (res[11]!=0) res[11][23]=a198;
+  if (hg_res11) hg_res11[23]=a198;
   a152=(-a152);
-  if (res[11]!=0) res[11][24]=a152;
+  if (hg_res11) hg_res11[24]=a152;
   a170=(-a170);
-  if (res[11]!=0) res[11][25]=a170;
+  if (hg_res11) hg_res11[25]=a170;
   a166=(-a166);
-  if (res[11]!=0) res[11][26]=a166;
+  if (hg_res11) hg_res11[26]=a166;
   a033=(-a033);
-  if (res[11]!=0) res[11][27]=a033;
+  if (hg_res11) hg_res11[27]=a033;
   a015=(-a015);
-  if (res[11]!=0) res[11][28]=a015;
+  if (hg_res11) hg_res11[28]=a015;
   a122=(-a122);
-  if (res[11]!=0) res[11][29]=a122;
+  if (hg_res11) hg_res11[29]=a122;
   return 0;
 }
 
@@ -22334,16 +22444,19 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_passivity_adaptive_work_bytes(cas
 
 /* ur5_parallel_parallel_passivity_adaptive_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a03=(a00*a02);
   a01=sin(a01);
   a03=(a03-a01);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=hg_arg0[2];
   a05=cos(a04);
   a06=1.3084170000000001e-01;
   a07=9.8100000000000005e+00;
@@ -22396,10 +22509,10 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a05);
   a11=(a11-a06);
   a06=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a06=(a06*a05);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=4.2499999999999999e-01;
   a11=(a11*a14);
   a14=1.5987592750000865e+00;
@@ -22412,16 +22525,16 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a09*a01);
   a11=(a11-a09);
   a09=7.9317791664200868e+01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a09=(a09*a01);
   a11=(a11-a09);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.6736345220999361e+01;
-  a09=arg[1]? arg[1][2] : 0;
+  a09=hg_arg1[2];
   a11=(a11*a09);
   a14=(a14+a11);
   a14=(-a14);
-  if (res[0]!=0) res[0][2]=a14;
+  if (hg_res0) hg_res0[2]=a14;
   return 0;
 }
 
@@ -22501,16 +22614,36 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_passivity_adaptive_safe_work_byte
 
 /* ur5_parallel_parallel_pid:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[3],dt,k_P,k_D,k_F,k_I,theta_hat[12])->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[3],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43;
   a00=4.2499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a03=4.8966386501092529e-12;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=sin(a04);
   a06=(a03*a05);
   a04=cos(a04);
@@ -22528,7 +22661,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a04);
   a03=(a03-a05);
   a05=(a02*a03);
-  a14=arg[0]? arg[0][2] : 0;
+  a14=hg_arg0[2];
   a15=cos(a14);
   a16=(a05*a15);
   a14=sin(a14);
@@ -22545,8 +22678,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a18*a05);
   a16=(a16+a05);
   a09=(a09+a16);
-  a05=arg[7]? arg[7][0] : 0;
-  a08=arg[2]? arg[2][1] : 0;
+  a05=hg_arg7[0];
+  a08=hg_arg2[1];
   a19=(a11*a02);
   a20=(a10*a02);
   a21=(a01*a07);
@@ -22568,8 +22701,8 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20+a23);
   a08=(a08-a20);
   a08=(a05*a08);
-  a22=arg[8]? arg[8][0] : 0;
-  a21=arg[1]? arg[1][0] : 0;
+  a22=hg_arg8[0];
+  a21=hg_arg1[0];
   a17=(a09*a21);
   a24=8.9159000000000002e-02;
   a25=(a00*a03);
@@ -22587,28 +22720,28 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25+a18);
   a24=(a25-a24);
   a13=(a01*a24);
-  a26=arg[1]? arg[1][1] : 0;
+  a26=hg_arg1[1];
   a06=(a13*a26);
   a17=(a17+a06);
   a06=(a01*a18);
-  a27=arg[1]? arg[1][2] : 0;
+  a27=hg_arg1[2];
   a28=(a06*a27);
   a17=(a17+a28);
   a17=(a22*a17);
   a08=(a08-a17);
-  a17=arg[3]? arg[3][1] : 0;
+  a17=hg_arg3[1];
   a08=(a08+a17);
-  a28=arg[9]? arg[9][0] : 0;
-  a29=arg[4]? arg[4][1] : 0;
+  a28=hg_arg9[0];
+  a29=hg_arg4[1];
   a17=(a17-a29);
   a29=(a28*a17);
   a08=(a08+a29);
-  a29=arg[10]? arg[10][0] : 0;
-  a30=arg[5]? arg[5][1] : 0;
+  a29=hg_arg10[0];
+  a30=hg_arg5[1];
   a31=(a29*a30);
   a08=(a08+a31);
   a31=(a09*a08);
-  a32=arg[2]? arg[2][0] : 0;
+  a32=hg_arg2[0];
   a32=(a32-a09);
   a32=(a05*a32);
   a24=(a02*a24);
@@ -22620,13 +22753,13 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=(a33+a34);
   a33=(a22*a33);
   a32=(a32-a33);
-  a33=arg[3]? arg[3][0] : 0;
+  a33=hg_arg3[0];
   a32=(a32+a33);
-  a34=arg[4]? arg[4][0] : 0;
+  a34=hg_arg4[0];
   a33=(a33-a34);
   a34=(a28*a33);
   a32=(a32+a34);
-  a34=arg[5]? arg[5][0] : 0;
+  a34=hg_arg5[0];
   a35=(a29*a34);
   a32=(a32+a35);
   a35=(a20*a32);
@@ -22640,12 +22773,12 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37*a03);
   a40=(a35*a37);
   a39=(a39-a40);
-  a40=arg[11]? arg[11][4] : 0;
+  a40=hg_arg11[4];
   a39=(a39*a40);
   a40=(a35*a03);
   a41=(a36*a04);
   a40=(a40-a41);
-  a41=arg[11]? arg[11][6] : 0;
+  a41=hg_arg11[6];
   a40=(a40*a41);
   a39=(a39+a40);
   a40=(a15*a35);
@@ -22667,7 +22800,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a38=(a38+a37);
   a38=(a42*a38);
   a41=(a41+a38);
-  a38=arg[11]? arg[11][8] : 0;
+  a38=hg_arg11[8];
   a41=(a41*a38);
   a39=(a39+a41);
   a41=(a15*a03);
@@ -22679,11 +22812,11 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a37=(a37+a43);
   a37=(a42*a37);
   a41=(a41-a37);
-  a37=arg[11]? arg[11][10] : 0;
+  a37=hg_arg11[10];
   a41=(a41*a37);
   a39=(a39+a41);
   a31=(a31+a39);
-  if (res[0]!=0) res[0][0]=a31;
+  if (hg_res0) hg_res0[0]=a31;
   a41=(a24*a32);
   a37=(a13*a08);
   a41=(a41+a37);
@@ -22692,7 +22825,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a09+a12);
   a12=(a02*a12);
   a19=(a19+a12);
-  a12=arg[2]? arg[2][2] : 0;
+  a12=hg_arg2[2];
   a12=(a12-a25);
   a05=(a05*a12);
   a12=(a19*a26);
@@ -22703,13 +22836,13 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12+a02);
   a22=(a22*a12);
   a05=(a05+a22);
-  a22=arg[3]? arg[3][2] : 0;
+  a22=hg_arg3[2];
   a05=(a05+a22);
-  a12=arg[4]? arg[4][2] : 0;
+  a12=hg_arg4[2];
   a22=(a22-a12);
   a28=(a28*a22);
   a05=(a05+a28);
-  a28=arg[5]? arg[5][2] : 0;
+  a28=hg_arg5[2];
   a29=(a29*a28);
   a05=(a05+a29);
   a29=(a19*a05);
@@ -22721,20 +22854,20 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a42*a12);
   a29=(a29+a12);
   a29=(a29*a38);
-  a38=arg[11]? arg[11][5] : 0;
+  a38=hg_arg11[5];
   a36=(a36*a38);
-  a38=arg[11]? arg[11][7] : 0;
+  a38=hg_arg11[7];
   a35=(a35*a38);
   a36=(a36+a35);
   a29=(a29-a36);
-  a36=arg[11]? arg[11][9] : 0;
+  a36=hg_arg11[9];
   a36=(a42*a36);
   a29=(a29-a36);
-  a35=arg[11]? arg[11][11] : 0;
+  a35=hg_arg11[11];
   a35=(a40*a35);
   a29=(a29-a35);
   a41=(a41+a29);
-  if (res[0]!=0) res[0][1]=a41;
+  if (hg_res0) hg_res0[1]=a41;
   a38=(a18*a32);
   a12=(a06*a08);
   a38=(a38+a12);
@@ -22742,10 +22875,10 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a38=(a38-a12);
   a36=(a36+a35);
   a38=(a38-a36);
-  if (res[0]!=0) res[0][2]=a38;
-  if (res[1]!=0) res[1][0]=a31;
-  if (res[1]!=0) res[1][1]=a41;
-  if (res[1]!=0) res[1][2]=a38;
+  if (hg_res0) hg_res0[2]=a38;
+  if (hg_res1) hg_res1[0]=a31;
+  if (hg_res1) hg_res1[1]=a41;
+  if (hg_res1) hg_res1[2]=a38;
   a38=1.3084170000000001e-01;
   a41=(a38*a40);
   a31=(a15*a41);
@@ -22784,7 +22917,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=8.7532273725555712e+01;
   a11=(a11*a21);
   a31=(a31-a11);
-  if (res[2]!=0) res[2][0]=a31;
+  if (hg_res2) hg_res2[0]=a31;
   a00=(a00*a02);
   a02=1.5987592750000865e+00;
   a02=(a02*a40);
@@ -22798,22 +22931,22 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a40=7.9317791664200868e+01;
   a40=(a40*a26);
   a00=(a00-a40);
-  if (res[2]!=0) res[2][1]=a00;
+  if (hg_res2) hg_res2[1]=a00;
   a00=1.6736345220999361e+01;
   a00=(a00*a27);
   a02=(a02+a00);
   a02=(-a02);
-  if (res[2]!=0) res[2][2]=a02;
-  a02=arg[6]? arg[6][0] : 0;
+  if (hg_res2) hg_res2[2]=a02;
+  a02=hg_arg6[0];
   a00=(a02*a33);
   a34=(a34+a00);
-  if (res[3]!=0) res[3][0]=a34;
+  if (hg_res3) hg_res3[0]=a34;
   a34=(a02*a17);
   a30=(a30+a34);
-  if (res[3]!=0) res[3][1]=a30;
+  if (hg_res3) hg_res3[1]=a30;
   a02=(a02*a22);
   a28=(a28+a02);
-  if (res[3]!=0) res[3][2]=a28;
+  if (hg_res3) hg_res3[2]=a28;
   a28=(a24*a29);
   a02=(a20*a39);
   a28=(a28-a02);
@@ -22888,17 +23021,17 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a28=(a28-a00);
   a28=(a28/a34);
   a32=(a32+a28);
-  if (res[4]!=0) res[4][0]=a32;
+  if (hg_res4) hg_res4[0]=a32;
   a08=(a08+a39);
-  if (res[4]!=0) res[4][1]=a08;
+  if (hg_res4) hg_res4[1]=a08;
   a05=(a05+a36);
-  if (res[4]!=0) res[4][2]=a05;
-  if (res[5]!=0) res[5][0]=a09;
-  if (res[5]!=0) res[5][1]=a20;
-  if (res[5]!=0) res[5][2]=a25;
-  if (res[6]!=0) res[6][0]=a33;
-  if (res[6]!=0) res[6][1]=a17;
-  if (res[6]!=0) res[6][2]=a22;
+  if (hg_res4) hg_res4[2]=a05;
+  if (hg_res5) hg_res5[0]=a09;
+  if (hg_res5) hg_res5[1]=a20;
+  if (hg_res5) hg_res5[2]=a25;
+  if (hg_res6) hg_res6[0]=a33;
+  if (hg_res6) hg_res6[1]=a17;
+  if (hg_res6) hg_res6[2]=a22;
   a22=casadi_fabs(a02);
   a27=casadi_fabs(a27);
   a22=casadi_fmax(a22,a27);
@@ -22910,7 +23043,7 @@ static int casadi_f10(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=casadi_fmin(a02,a40);
   a01=(a01/a22);
   a02=casadi_fmin(a02,a01);
-  if (res[7]!=0) res[7][0]=a02;
+  if (hg_res7) hg_res7[0]=a02;
   return 0;
 }
 
@@ -23024,16 +23157,19 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_pid_work_bytes(casadi_int *sz_arg
 
 /* ur5_parallel_parallel_pid_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a03=(a00*a02);
   a01=sin(a01);
   a03=(a03-a01);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=hg_arg0[2];
   a05=cos(a04);
   a06=1.3084170000000001e-01;
   a07=9.8100000000000005e+00;
@@ -23086,10 +23222,10 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a05);
   a11=(a11-a06);
   a06=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a06=(a06*a05);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=4.2499999999999999e-01;
   a11=(a11*a14);
   a14=1.5987592750000865e+00;
@@ -23102,16 +23238,16 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09*a01);
   a11=(a11-a09);
   a09=7.9317791664200868e+01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a09=(a09*a01);
   a11=(a11-a09);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.6736345220999361e+01;
-  a09=arg[1]? arg[1][2] : 0;
+  a09=hg_arg1[2];
   a11=(a11*a09);
   a14=(a14+a11);
   a14=(-a14);
-  if (res[0]!=0) res[0][2]=a14;
+  if (hg_res0) hg_res0[2]=a14;
   return 0;
 }
 
@@ -23191,6 +23327,27 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_pid_safe_work_bytes(casadi_int *s
 
 /* ur5_parallel_parallel_pid_adaptive_gravity:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[15],dt,k_P,k_D,k_F,k_I,nu,delta)->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[15],u[3],x[3],delta_f[3],pivot_ratio) */
 static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -23199,10 +23356,10 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   casadi_real a48, a49, a50, a51, a52, a53, a54, a55, a56, a57, a58, a59;
   casadi_real a60, a61, a62, a63;
   a00=4.2499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a03=4.8966386501092529e-12;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=sin(a04);
   a06=(a03*a05);
   a04=cos(a04);
@@ -23220,7 +23377,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a04);
   a03=(a03-a05);
   a05=(a02*a03);
-  a14=arg[0]? arg[0][2] : 0;
+  a14=hg_arg0[2];
   a15=cos(a14);
   a16=(a05*a15);
   a14=sin(a14);
@@ -23237,8 +23394,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a18*a05);
   a16=(a16+a05);
   a09=(a09+a16);
-  a05=arg[7]? arg[7][0] : 0;
-  a08=arg[2]? arg[2][1] : 0;
+  a05=hg_arg7[0];
+  a08=hg_arg2[1];
   a19=(a11*a02);
   a20=(a10*a02);
   a21=(a01*a07);
@@ -23260,8 +23417,8 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20+a23);
   a08=(a08-a20);
   a22=(a05*a08);
-  a21=arg[8]? arg[8][0] : 0;
-  a17=arg[1]? arg[1][0] : 0;
+  a21=hg_arg8[0];
+  a17=hg_arg1[0];
   a24=(a09*a17);
   a25=8.9159000000000002e-02;
   a26=(a00*a03);
@@ -23279,28 +23436,28 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a26=(a26+a18);
   a25=(a26-a25);
   a13=(a01*a25);
-  a27=arg[1]? arg[1][1] : 0;
+  a27=hg_arg1[1];
   a06=(a13*a27);
   a24=(a24+a06);
   a06=(a01*a18);
-  a28=arg[1]? arg[1][2] : 0;
+  a28=hg_arg1[2];
   a29=(a06*a28);
   a24=(a24+a29);
   a29=(a21*a24);
   a22=(a22-a29);
-  a29=arg[3]? arg[3][1] : 0;
+  a29=hg_arg3[1];
   a22=(a22+a29);
-  a30=arg[9]? arg[9][0] : 0;
-  a31=arg[4]? arg[4][1] : 0;
+  a30=hg_arg9[0];
+  a31=hg_arg4[1];
   a29=(a29-a31);
   a31=(a30*a29);
   a22=(a22+a31);
-  a31=arg[10]? arg[10][0] : 0;
-  a32=arg[5]? arg[5][1] : 0;
+  a31=hg_arg10[0];
+  a32=hg_arg5[1];
   a33=(a31*a32);
   a22=(a22+a33);
   a33=(a09*a22);
-  a34=arg[2]? arg[2][0] : 0;
+  a34=hg_arg2[0];
   a34=(a34-a09);
   a35=(a05*a34);
   a25=(a02*a25);
@@ -23312,13 +23469,13 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a36=(a36+a37);
   a37=(a21*a36);
   a35=(a35-a37);
-  a37=arg[3]? arg[3][0] : 0;
+  a37=hg_arg3[0];
   a35=(a35+a37);
-  a38=arg[4]? arg[4][0] : 0;
+  a38=hg_arg4[0];
   a37=(a37-a38);
   a38=(a30*a37);
   a35=(a35+a38);
-  a38=arg[5]? arg[5][0] : 0;
+  a38=hg_arg5[0];
   a39=(a31*a38);
   a35=(a35+a39);
   a39=(a20*a35);
@@ -23332,12 +23489,12 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a41=(a41*a03);
   a44=(a39*a41);
   a43=(a43-a44);
-  a44=arg[5]? arg[5][7] : 0;
+  a44=hg_arg5[7];
   a45=(a43*a44);
   a46=(a39*a03);
   a47=(a40*a04);
   a46=(a46-a47);
-  a47=arg[5]? arg[5][9] : 0;
+  a47=hg_arg5[9];
   a48=(a46*a47);
   a45=(a45+a48);
   a48=(a15*a39);
@@ -23359,7 +23516,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a42=(a42+a41);
   a42=(a50*a42);
   a49=(a49+a42);
-  a42=arg[5]? arg[5][11] : 0;
+  a42=hg_arg5[11];
   a41=(a49*a42);
   a45=(a45+a41);
   a41=(a15*a03);
@@ -23371,11 +23528,11 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a51=(a51+a52);
   a51=(a50*a51);
   a41=(a41-a51);
-  a51=arg[5]? arg[5][13] : 0;
+  a51=hg_arg5[13];
   a52=(a41*a51);
   a45=(a45+a52);
   a33=(a33+a45);
-  if (res[0]!=0) res[0][0]=a33;
+  if (hg_res0) hg_res0[0]=a33;
   a52=(a25*a35);
   a53=(a13*a22);
   a52=(a52+a53);
@@ -23384,7 +23541,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a09+a12);
   a12=(a02*a12);
   a19=(a19+a12);
-  a12=arg[2]? arg[2][2] : 0;
+  a12=hg_arg2[2];
   a12=(a12-a26);
   a53=(a05*a12);
   a54=(a19*a27);
@@ -23395,13 +23552,13 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a54=(a54+a02);
   a21=(a21*a54);
   a53=(a53+a21);
-  a21=arg[3]? arg[3][2] : 0;
+  a21=hg_arg3[2];
   a53=(a53+a21);
-  a02=arg[4]? arg[4][2] : 0;
+  a02=hg_arg4[2];
   a21=(a21-a02);
   a30=(a30*a21);
   a53=(a53+a30);
-  a30=arg[5]? arg[5][2] : 0;
+  a30=hg_arg5[2];
   a02=(a31*a30);
   a53=(a53+a02);
   a02=(a19*a53);
@@ -23413,20 +23570,20 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a16=(a50*a16);
   a02=(a02+a16);
   a16=(a02*a42);
-  a23=arg[5]? arg[5][8] : 0;
+  a23=hg_arg5[8];
   a55=(a40*a23);
-  a56=arg[5]? arg[5][10] : 0;
+  a56=hg_arg5[10];
   a57=(a39*a56);
   a55=(a55+a57);
   a16=(a16-a55);
-  a55=arg[5]? arg[5][12] : 0;
+  a55=hg_arg5[12];
   a57=(a50*a55);
   a16=(a16-a57);
-  a58=arg[5]? arg[5][14] : 0;
+  a58=hg_arg5[14];
   a59=(a48*a58);
   a16=(a16-a59);
   a52=(a52+a16);
-  if (res[0]!=0) res[0][1]=a52;
+  if (hg_res0) hg_res0[1]=a52;
   a60=(a18*a35);
   a61=(a06*a22);
   a60=(a60+a61);
@@ -23434,10 +23591,10 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a60=(a60-a61);
   a57=(a57+a59);
   a60=(a60-a57);
-  if (res[0]!=0) res[0][2]=a60;
-  if (res[1]!=0) res[1][0]=a33;
-  if (res[1]!=0) res[1][1]=a52;
-  if (res[1]!=0) res[1][2]=a60;
+  if (hg_res0) hg_res0[2]=a60;
+  if (hg_res1) hg_res1[0]=a33;
+  if (hg_res1) hg_res1[1]=a52;
+  if (hg_res1) hg_res1[2]=a60;
   a60=1.3084170000000001e-01;
   a52=(a60*a48);
   a33=(a15*a52);
@@ -23476,7 +23633,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=8.7532273725555712e+01;
   a11=(a11*a17);
   a33=(a33-a11);
-  if (res[2]!=0) res[2][0]=a33;
+  if (hg_res2) hg_res2[0]=a33;
   a00=(a00*a62);
   a62=1.5987592750000865e+00;
   a62=(a62*a48);
@@ -23490,30 +23647,30 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=7.9317791664200868e+01;
   a33=(a33*a27);
   a00=(a00-a33);
-  if (res[2]!=0) res[2][1]=a00;
+  if (hg_res2) hg_res2[1]=a00;
   a00=1.6736345220999361e+01;
   a00=(a00*a28);
   a62=(a62+a00);
   a62=(-a62);
-  if (res[2]!=0) res[2][2]=a62;
-  a62=arg[6]? arg[6][0] : 0;
+  if (hg_res2) hg_res2[2]=a62;
+  a62=hg_arg6[0];
   a00=(a62*a37);
   a00=(a38+a00);
-  if (res[3]!=0) res[3][0]=a00;
+  if (hg_res3) hg_res3[0]=a00;
   a00=(a62*a29);
   a00=(a32+a00);
-  if (res[3]!=0) res[3][1]=a00;
+  if (hg_res3) hg_res3[1]=a00;
   a00=(a62*a21);
   a00=(a30+a00);
-  if (res[3]!=0) res[3][2]=a00;
-  a00=arg[5]? arg[5][3] : 0;
-  if (res[3]!=0) res[3][3]=a00;
-  a00=arg[5]? arg[5][4] : 0;
-  if (res[3]!=0) res[3][4]=a00;
-  a00=arg[5]? arg[5][5] : 0;
-  if (res[3]!=0) res[3][5]=a00;
-  a00=arg[5]? arg[5][6] : 0;
-  if (res[3]!=0) res[3][6]=a00;
+  if (hg_res3) hg_res3[2]=a00;
+  a00=hg_arg5[3];
+  if (hg_res3) hg_res3[3]=a00;
+  a00=hg_arg5[4];
+  if (hg_res3) hg_res3[4]=a00;
+  a00=hg_arg5[5];
+  if (hg_res3) hg_res3[5]=a00;
+  a00=hg_arg5[6];
+  if (hg_res3) hg_res3[6]=a00;
   a00=(a09*a43);
   a28=(a13*a25);
   a33=(a09*a20);
@@ -23570,7 +23727,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a59=(a60*a14);
   a00=(a00+a59);
   a00=(a00/a10);
-  a59=arg[12]? arg[12][0] : 0;
+  a59=hg_arg12[0];
   a31=(a31/a05);
   a32=(a31*a32);
   a08=(a08+a32);
@@ -23594,11 +23751,11 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a54=(a54+a59);
   a14=(a14*a54);
   a08=(a08+a14);
-  a14=arg[11]? arg[11][0] : 0;
+  a14=hg_arg11[0];
   a08=(a08/a14);
   a08=(a62*a08);
   a44=(a44-a08);
-  if (res[3]!=0) res[3][7]=a44;
+  if (hg_res3) hg_res3[7]=a44;
   a44=(a25*a40);
   a44=(a44/a04);
   a08=(a28*a44);
@@ -23628,7 +23785,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a59=(a59/a14);
   a59=(a62*a59);
   a23=(a23-a59);
-  if (res[3]!=0) res[3][8]=a23;
+  if (hg_res3) hg_res3[8]=a23;
   a23=(a09*a46);
   a46=(a20*a46);
   a46=(a46/a04);
@@ -23656,7 +23813,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a40=(a40/a14);
   a40=(a62*a40);
   a47=(a47-a40);
-  if (res[3]!=0) res[3][9]=a47;
+  if (hg_res3) hg_res3[9]=a47;
   a47=(a25*a39);
   a47=(a47/a04);
   a40=(a28*a47);
@@ -23686,7 +23843,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a59=(a59/a14);
   a59=(a62*a59);
   a56=(a56-a59);
-  if (res[3]!=0) res[3][10]=a56;
+  if (hg_res3) hg_res3[10]=a56;
   a56=(a25*a02);
   a59=(a20*a49);
   a56=(a56-a59);
@@ -23720,7 +23877,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a56=(a56/a14);
   a56=(a62*a56);
   a42=(a42-a56);
-  if (res[3]!=0) res[3][11]=a42;
+  if (hg_res3) hg_res3[11]=a42;
   a42=(a25*a50);
   a56=(a18*a50);
   a42=(a42+a56);
@@ -23756,7 +23913,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a50=(a50/a14);
   a50=(a62*a50);
   a55=(a55-a50);
-  if (res[3]!=0) res[3][12]=a55;
+  if (hg_res3) hg_res3[12]=a55;
   a55=(a09*a41);
   a41=(a20*a41);
   a41=(a41/a04);
@@ -23784,7 +23941,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a02/a14);
   a02=(a62*a02);
   a51=(a51-a02);
-  if (res[3]!=0) res[3][13]=a51;
+  if (hg_res3) hg_res3[13]=a51;
   a51=(a25*a48);
   a02=(a18*a48);
   a51=(a51+a02);
@@ -23820,7 +23977,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a24=(a24/a14);
   a62=(a62*a24);
   a58=(a58-a62);
-  if (res[3]!=0) res[3][14]=a58;
+  if (hg_res3) hg_res3[14]=a58;
   a25=(a25*a16);
   a58=(a20*a45);
   a25=(a25-a58);
@@ -23853,17 +24010,17 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a25=(a25-a28);
   a25=(a25/a04);
   a35=(a35+a25);
-  if (res[4]!=0) res[4][0]=a35;
+  if (hg_res4) hg_res4[0]=a35;
   a22=(a22+a45);
-  if (res[4]!=0) res[4][1]=a22;
+  if (hg_res4) hg_res4[1]=a22;
   a53=(a53+a01);
-  if (res[4]!=0) res[4][2]=a53;
-  if (res[5]!=0) res[5][0]=a09;
-  if (res[5]!=0) res[5][1]=a20;
-  if (res[5]!=0) res[5][2]=a26;
-  if (res[6]!=0) res[6][0]=a37;
-  if (res[6]!=0) res[6][1]=a29;
-  if (res[6]!=0) res[6][2]=a21;
+  if (hg_res4) hg_res4[2]=a53;
+  if (hg_res5) hg_res5[0]=a09;
+  if (hg_res5) hg_res5[1]=a20;
+  if (hg_res5) hg_res5[2]=a26;
+  if (hg_res6) hg_res6[0]=a37;
+  if (hg_res6) hg_res6[1]=a29;
+  if (hg_res6) hg_res6[2]=a21;
   a21=casadi_fabs(a33);
   a11=casadi_fabs(a11);
   a21=casadi_fmax(a21,a11);
@@ -23875,7 +24032,7 @@ static int casadi_f12(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a33=casadi_fmin(a33,a17);
   a15=(a15/a21);
   a33=casadi_fmin(a33,a15);
-  if (res[7]!=0) res[7][0]=a33;
+  if (hg_res7) hg_res7[0]=a33;
   return 0;
 }
 
@@ -23991,16 +24148,19 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_pid_adaptive_gravity_work_bytes(c
 
 /* ur5_parallel_parallel_pid_adaptive_gravity_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a03=(a00*a02);
   a01=sin(a01);
   a03=(a03-a01);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=hg_arg0[2];
   a05=cos(a04);
   a06=1.3084170000000001e-01;
   a07=9.8100000000000005e+00;
@@ -24053,10 +24213,10 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a05);
   a11=(a11-a06);
   a06=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a06=(a06*a05);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=4.2499999999999999e-01;
   a11=(a11*a14);
   a14=1.5987592750000865e+00;
@@ -24069,16 +24229,16 @@ static int casadi_f13(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09*a01);
   a11=(a11-a09);
   a09=7.9317791664200868e+01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a09=(a09*a01);
   a11=(a11-a09);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.6736345220999361e+01;
-  a09=arg[1]? arg[1][2] : 0;
+  a09=hg_arg1[2];
   a11=(a11*a09);
   a14=(a14+a11);
   a14=(-a14);
-  if (res[0]!=0) res[0][2]=a14;
+  if (hg_res0) hg_res0[2]=a14;
   return 0;
 }
 
@@ -24158,16 +24318,40 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_pid_adaptive_gravity_safe_work_by
 
 /* ur5_parallel_parallel_output_feedback:(q[3],q_dot[3],x_d[3],f_d[3],f_meas[3],z[9],dt,k_P,k_D,k_F,k_I,alpha,beta)->(tau[3],tau_unsaturated[3],tau_safe[3],z_next[9],u[3],x[3],delta_f[3],pivot_ratio,v[3],k_phi,gain_margin) */
 static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28, a29, a30, a31, a32, a33, a34, a35;
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45;
   a00=4.2499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a03=4.8966386501092529e-12;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=sin(a04);
   a06=(a03*a05);
   a04=cos(a04);
@@ -24185,7 +24369,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a04);
   a03=(a03-a05);
   a05=(a02*a03);
-  a14=arg[0]? arg[0][2] : 0;
+  a14=hg_arg0[2];
   a15=cos(a14);
   a16=(a05*a15);
   a14=sin(a14);
@@ -24202,8 +24386,8 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a18*a05);
   a16=(a16+a05);
   a09=(a09+a16);
-  a05=arg[7]? arg[7][0] : 0;
-  a08=arg[2]? arg[2][1] : 0;
+  a05=hg_arg7[0];
+  a08=hg_arg2[1];
   a19=(a11*a02);
   a20=(a10*a02);
   a21=(a01*a07);
@@ -24225,48 +24409,48 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a20=(a20+a23);
   a08=(a08-a20);
   a08=(a05*a08);
-  a22=arg[8]? arg[8][0] : 0;
-  a21=arg[12]? arg[12][0] : 0;
-  a17=arg[5]? arg[5][4] : 0;
+  a22=hg_arg8[0];
+  a21=hg_arg12[0];
+  a17=hg_arg5[4];
   a24=(a20-a17);
   a24=(a21*a24);
   a25=(a22*a24);
   a08=(a08-a25);
-  a25=arg[3]? arg[3][1] : 0;
+  a25=hg_arg3[1];
   a08=(a08+a25);
-  a26=arg[9]? arg[9][0] : 0;
-  a27=arg[4]? arg[4][1] : 0;
+  a26=hg_arg9[0];
+  a27=hg_arg4[1];
   a25=(a25-a27);
   a27=(a26*a25);
   a08=(a08+a27);
-  a27=arg[10]? arg[10][0] : 0;
-  a28=arg[5]? arg[5][1] : 0;
+  a27=hg_arg10[0];
+  a28=hg_arg5[1];
   a29=(a27*a28);
   a08=(a08+a29);
   a29=(a22*a27);
   a29=(a29/a05);
-  a30=arg[5]? arg[5][7] : 0;
+  a30=hg_arg5[7];
   a31=(a29*a30);
   a08=(a08-a31);
   a31=(a09*a08);
-  a32=arg[2]? arg[2][0] : 0;
+  a32=hg_arg2[0];
   a32=(a32-a09);
   a32=(a05*a32);
-  a33=arg[5]? arg[5][3] : 0;
+  a33=hg_arg5[3];
   a34=(a09-a33);
   a34=(a21*a34);
   a35=(a22*a34);
   a32=(a32-a35);
-  a35=arg[3]? arg[3][0] : 0;
+  a35=hg_arg3[0];
   a32=(a32+a35);
-  a36=arg[4]? arg[4][0] : 0;
+  a36=hg_arg4[0];
   a35=(a35-a36);
   a36=(a26*a35);
   a32=(a32+a36);
-  a36=arg[5]? arg[5][0] : 0;
+  a36=hg_arg5[0];
   a37=(a27*a36);
   a32=(a32+a37);
-  a37=arg[5]? arg[5][6] : 0;
+  a37=hg_arg5[6];
   a38=(a29*a37);
   a32=(a32-a38);
   a38=(a20*a32);
@@ -24317,7 +24501,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a11=(a11*a10);
   a42=(a42-a11);
   a31=(a31+a42);
-  if (res[0]!=0) res[0][0]=a31;
+  if (hg_res0) hg_res0[0]=a31;
   a11=8.9159000000000002e-02;
   a10=(a00*a03);
   a10=(a11+a10);
@@ -24342,24 +24526,24 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a09+a12);
   a12=(a02*a12);
   a19=(a19+a12);
-  a12=arg[2]? arg[2][2] : 0;
+  a12=hg_arg2[2];
   a12=(a12-a10);
   a12=(a05*a12);
-  a03=arg[5]? arg[5][5] : 0;
+  a03=hg_arg5[5];
   a14=(a10-a03);
   a14=(a21*a14);
   a07=(a22*a14);
   a12=(a12-a07);
-  a07=arg[3]? arg[3][2] : 0;
+  a07=hg_arg3[2];
   a12=(a12+a07);
-  a38=arg[4]? arg[4][2] : 0;
+  a38=hg_arg4[2];
   a07=(a07-a38);
   a38=(a26*a07);
   a12=(a12+a38);
-  a38=arg[5]? arg[5][2] : 0;
+  a38=hg_arg5[2];
   a06=(a27*a38);
   a12=(a12+a06);
-  a06=arg[5]? arg[5][8] : 0;
+  a06=hg_arg5[8];
   a43=(a29*a06);
   a12=(a12-a43);
   a43=(a19*a12);
@@ -24375,7 +24559,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a40=(a40*a04);
   a00=(a00-a40);
   a15=(a15+a00);
-  if (res[0]!=0) res[0][1]=a15;
+  if (hg_res0) hg_res0[1]=a15;
   a40=(a02*a18);
   a04=(a40*a32);
   a18=(a01*a18);
@@ -24387,52 +24571,52 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a02=(a01*a12);
   a04=(a04-a02);
   a04=(a04-a44);
-  if (res[0]!=0) res[0][2]=a04;
-  if (res[1]!=0) res[1][0]=a31;
-  if (res[1]!=0) res[1][1]=a15;
-  if (res[1]!=0) res[1][2]=a04;
+  if (hg_res0) hg_res0[2]=a04;
+  if (hg_res1) hg_res1[0]=a31;
+  if (hg_res1) hg_res1[1]=a15;
+  if (hg_res1) hg_res1[2]=a04;
   a04=8.7532273725555712e+01;
-  a15=arg[1]? arg[1][0] : 0;
+  a15=hg_arg1[0];
   a04=(a04*a15);
   a04=(a42-a04);
-  if (res[2]!=0) res[2][0]=a04;
+  if (hg_res2) hg_res2[0]=a04;
   a04=7.9317791664200868e+01;
-  a15=arg[1]? arg[1][1] : 0;
+  a15=hg_arg1[1];
   a04=(a04*a15);
   a04=(a00-a04);
-  if (res[2]!=0) res[2][1]=a04;
+  if (hg_res2) hg_res2[1]=a04;
   a04=1.6736345220999361e+01;
-  a15=arg[1]? arg[1][2] : 0;
+  a15=hg_arg1[2];
   a04=(a04*a15);
   a04=(a44+a04);
   a04=(-a04);
-  if (res[2]!=0) res[2][2]=a04;
-  a04=arg[6]? arg[6][0] : 0;
+  if (hg_res2) hg_res2[2]=a04;
+  a04=hg_arg6[0];
   a15=(a04*a35);
   a36=(a36+a15);
-  if (res[3]!=0) res[3][0]=a36;
+  if (hg_res3) hg_res3[0]=a36;
   a36=(a04*a25);
   a28=(a28+a36);
-  if (res[3]!=0) res[3][1]=a28;
+  if (hg_res3) hg_res3[1]=a28;
   a28=(a04*a07);
   a38=(a38+a28);
-  if (res[3]!=0) res[3][2]=a38;
-  a38=arg[11]? arg[11][0] : 0;
+  if (hg_res3) hg_res3[2]=a38;
+  a38=hg_arg11[0];
   a04=(a38*a04);
   a04=(-a04);
   a04=exp(a04);
   a33=(a33-a09);
   a33=(a04*a33);
   a33=(a09+a33);
-  if (res[3]!=0) res[3][3]=a33;
+  if (hg_res3) hg_res3[3]=a33;
   a17=(a17-a20);
   a17=(a04*a17);
   a17=(a20+a17);
-  if (res[3]!=0) res[3][4]=a17;
+  if (hg_res3) hg_res3[4]=a17;
   a03=(a03-a10);
   a03=(a04*a03);
   a03=(a10+a03);
-  if (res[3]!=0) res[3][5]=a03;
+  if (hg_res3) hg_res3[5]=a03;
   a37=(a04*a37);
   a03=(a21/a38);
   a17=1.;
@@ -24440,15 +24624,15 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a33);
   a33=(a03*a35);
   a37=(a37+a33);
-  if (res[3]!=0) res[3][6]=a37;
+  if (hg_res3) hg_res3[6]=a37;
   a30=(a04*a30);
   a37=(a03*a25);
   a30=(a30+a37);
-  if (res[3]!=0) res[3][7]=a30;
+  if (hg_res3) hg_res3[7]=a30;
   a04=(a04*a06);
   a03=(a03*a07);
   a04=(a04+a03);
-  if (res[3]!=0) res[3][8]=a04;
+  if (hg_res3) hg_res3[8]=a04;
   a04=(a13*a00);
   a03=(a20*a42);
   a04=(a04-a03);
@@ -24523,17 +24707,17 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a04=(a04-a37);
   a04=(a04/a30);
   a32=(a32+a04);
-  if (res[4]!=0) res[4][0]=a32;
+  if (hg_res4) hg_res4[0]=a32;
   a08=(a08+a42);
-  if (res[4]!=0) res[4][1]=a08;
+  if (hg_res4) hg_res4[1]=a08;
   a12=(a12+a44);
-  if (res[4]!=0) res[4][2]=a12;
-  if (res[5]!=0) res[5][0]=a09;
-  if (res[5]!=0) res[5][1]=a20;
-  if (res[5]!=0) res[5][2]=a10;
-  if (res[6]!=0) res[6][0]=a35;
-  if (res[6]!=0) res[6][1]=a25;
-  if (res[6]!=0) res[6][2]=a07;
+  if (hg_res4) hg_res4[2]=a12;
+  if (hg_res5) hg_res5[0]=a09;
+  if (hg_res5) hg_res5[1]=a20;
+  if (hg_res5) hg_res5[2]=a10;
+  if (hg_res6) hg_res6[0]=a35;
+  if (hg_res6) hg_res6[1]=a25;
+  if (hg_res6) hg_res6[2]=a07;
   a07=casadi_fabs(a03);
   a33=casadi_fabs(a33);
   a07=casadi_fmax(a07,a33);
@@ -24545,11 +24729,11 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=casadi_fmin(a03,a28);
   a01=(a01/a07);
   a03=casadi_fmin(a03,a01);
-  if (res[7]!=0) res[7][0]=a03;
-  if (res[8]!=0) res[8][0]=a34;
-  if (res[8]!=0) res[8][1]=a24;
-  if (res[8]!=0) res[8][2]=a14;
-  if (res[9]!=0) res[9][0]=a29;
+  if (hg_res7) hg_res7[0]=a03;
+  if (hg_res8) hg_res8[0]=a34;
+  if (hg_res8) hg_res8[1]=a24;
+  if (hg_res8) hg_res8[2]=a14;
+  if (hg_res9) hg_res9[0]=a29;
   a21=(a21*a22);
   a22=(a21/a05);
   a22=(a22-a17);
@@ -24560,7 +24744,7 @@ static int casadi_f14(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a38=(a38/a21);
   a38=(a38-a17);
   a22=casadi_fmin(a22,a38);
-  if (res[10]!=0) res[10][0]=a22;
+  if (hg_res10) hg_res10[0]=a22;
   return 0;
 }
 
@@ -24682,16 +24866,19 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_output_feedback_work_bytes(casadi
 
 /* ur5_parallel_parallel_output_feedback_safe:(q[3],q_dot[3])->(tau_safe[3]) */
 static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a03=(a00*a02);
   a01=sin(a01);
   a03=(a03-a01);
-  a04=arg[0]? arg[0][2] : 0;
+  a04=hg_arg0[2];
   a05=cos(a04);
   a06=1.3084170000000001e-01;
   a07=9.8100000000000005e+00;
@@ -24744,10 +24931,10 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a06=(a06*a05);
   a11=(a11-a06);
   a06=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a06=(a06*a05);
   a11=(a11-a06);
-  if (res[0]!=0) res[0][0]=a11;
+  if (hg_res0) hg_res0[0]=a11;
   a11=4.2499999999999999e-01;
   a11=(a11*a14);
   a14=1.5987592750000865e+00;
@@ -24760,16 +24947,16 @@ static int casadi_f15(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a09=(a09*a01);
   a11=(a11-a09);
   a09=7.9317791664200868e+01;
-  a01=arg[1]? arg[1][1] : 0;
+  a01=hg_arg1[1];
   a09=(a09*a01);
   a11=(a11-a09);
-  if (res[0]!=0) res[0][1]=a11;
+  if (hg_res0) hg_res0[1]=a11;
   a11=1.6736345220999361e+01;
-  a09=arg[1]? arg[1][2] : 0;
+  a09=hg_arg1[2];
   a11=(a11*a09);
   a14=(a14+a11);
   a14=(-a14);
-  if (res[0]!=0) res[0][2]=a14;
+  if (hg_res0) hg_res0[2]=a14;
   return 0;
 }
 
@@ -24849,18 +25036,24 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_output_feedback_safe_work_bytes(c
 
 /* ur5_parallel_parallel_output_feedback_init:(q[3],f_d[3],f_meas[3],alpha,beta)->(z0[9]) */
 static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17;
   a00=0.;
-  if (res[0]!=0) res[0][0]=a00;
-  if (res[0]!=0) res[0][1]=a00;
-  if (res[0]!=0) res[0][2]=a00;
+  if (hg_res0) hg_res0[0]=a00;
+  if (hg_res0) hg_res0[1]=a00;
+  if (hg_res0) hg_res0[2]=a00;
   a00=4.2499999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=cos(a01);
   a03=4.8966386501092529e-12;
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=sin(a04);
   a06=(a03*a05);
   a04=cos(a04);
@@ -24878,7 +25071,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a03=(a03*a04);
   a03=(a03-a05);
   a05=(a02*a03);
-  a13=arg[0]? arg[0][2] : 0;
+  a13=hg_arg0[2];
   a14=cos(a13);
   a15=(a05*a14);
   a13=sin(a13);
@@ -24895,7 +25088,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a05=(a17*a05);
   a15=(a15+a05);
   a09=(a09+a15);
-  if (res[0]!=0) res[0][3]=a09;
+  if (hg_res0) hg_res0[3]=a09;
   a11=(a11*a02);
   a10=(a10*a02);
   a07=(a01*a07);
@@ -24915,7 +25108,7 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a01=(a17*a01);
   a10=(a10+a01);
   a11=(a11+a10);
-  if (res[0]!=0) res[0][4]=a11;
+  if (hg_res0) hg_res0[4]=a11;
   a11=8.9159000000000002e-02;
   a00=(a00*a03);
   a11=(a11+a00);
@@ -24930,25 +25123,25 @@ static int casadi_f16(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a12=(a12*a04);
   a17=(a17-a12);
   a11=(a11+a17);
-  if (res[0]!=0) res[0][5]=a11;
-  a11=arg[4]? arg[4][0] : 0;
-  a17=arg[3]? arg[3][0] : 0;
+  if (hg_res0) hg_res0[5]=a11;
+  a11=hg_arg4[0];
+  a17=hg_arg3[0];
   a11=(a11/a17);
-  a17=arg[1]? arg[1][0] : 0;
-  a12=arg[2]? arg[2][0] : 0;
+  a17=hg_arg1[0];
+  a12=hg_arg2[0];
   a17=(a17-a12);
   a17=(a11*a17);
-  if (res[0]!=0) res[0][6]=a17;
-  a17=arg[1]? arg[1][1] : 0;
-  a12=arg[2]? arg[2][1] : 0;
+  if (hg_res0) hg_res0[6]=a17;
+  a17=hg_arg1[1];
+  a12=hg_arg2[1];
   a17=(a17-a12);
   a17=(a11*a17);
-  if (res[0]!=0) res[0][7]=a17;
-  a17=arg[1]? arg[1][2] : 0;
-  a12=arg[2]? arg[2][2] : 0;
+  if (hg_res0) hg_res0[7]=a17;
+  a17=hg_arg1[2];
+  a12=hg_arg2[2];
   a17=(a17-a12);
   a11=(a11*a17);
-  if (res[0]!=0) res[0][8]=a11;
+  if (hg_res0) hg_res0[8]=a11;
   return 0;
 }
 
@@ -25039,6 +25232,9 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_output_feedback_init_work_bytes(c
 
 #include "ur5_parallel.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -25085,22 +25281,67 @@ CASADI_SYMBOL_EXPORT int ur5_parallel_parallel_output_feedback_init_work_bytes(c
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_parallel_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_parallel_bits;
+#else
+typedef uint64_t ur5_parallel_bits;
+#endif
+typedef char ur5_parallel_bits_match[sizeof(ur5_parallel_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_parallel_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_PARALLEL_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_parallel_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_PARALLEL_TINY_INPUT;
-  return any;
+/* One entry of ur5_parallel_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_parallel_scan1(const unsigned char* b, ur5_parallel_bits* hi, ur5_parallel_bits* lo) {
+  ur5_parallel_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_parallel_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_parallel_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_parallel_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_PARALLEL_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_PARALLEL_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_parallel_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_PARALLEL_TINY_INPUT;
+  ur5_parallel_bits m_inf, m_tiny, hi = 0, lo = (ur5_parallel_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_parallel_bits)(m_inf << 1);
+  m_tiny = (ur5_parallel_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_parallel_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_parallel_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_parallel_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_parallel_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_parallel_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_parallel_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_PARALLEL_TINY_INPUT in magnitude set to 0. */
@@ -25124,32 +25365,43 @@ static int ur5_parallel_in_range(const casadi_real* x, int n, casadi_real lower,
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_parallel_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_parallel_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_parallel_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -25219,11 +25471,17 @@ static void ur5_parallel_dynamics_zero(ur5_parallel_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_dynamics_in_dense[sizeof(ur5_parallel_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_dynamics_out_dense[sizeof(ur5_parallel_dynamics_out) == 55 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_dynamics_eval(const ur5_parallel_dynamics_in* in, ur5_parallel_dynamics_out* out, ur5_parallel_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25238,7 +25496,7 @@ int ur5_parallel_dynamics_eval(const ur5_parallel_dynamics_in* in, ur5_parallel_
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_parallel_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!ur5_parallel_finite(out->M, 9) || !ur5_parallel_finite(out->h, 3) || !ur5_parallel_finite(out->g, 3) || !ur5_parallel_finite(out->oMf, 16) || !ur5_parallel_finite(out->J, 18) || !ur5_parallel_finite(out->J_dot_q_dot, 6)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 55)) { ur5_parallel_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_PARALLEL_STATUS_OK;
 }
 
@@ -25283,12 +25541,18 @@ static void ur5_parallel_task_space_dynamics_zero(ur5_parallel_task_space_dynami
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_task_space_dynamics_in_dense[sizeof(ur5_parallel_task_space_dynamics_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_task_space_dynamics_out_dense[sizeof(ur5_parallel_task_space_dynamics_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_task_space_dynamics_eval(const ur5_parallel_task_space_dynamics_in* in, ur5_parallel_task_space_dynamics_out* out, ur5_parallel_task_space_dynamics_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25307,7 +25571,7 @@ int ur5_parallel_task_space_dynamics_eval(const ur5_parallel_task_space_dynamics
   work->res[8] = out->pivot_ratio;
   if (ur5_parallel_task_space_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->x_dot, 3) || !ur5_parallel_finite(out->J_A, 9) || !ur5_parallel_finite(out->Jdot_qdot, 3) || !ur5_parallel_finite(out->B, 9) || !ur5_parallel_finite(out->C, 9) || !ur5_parallel_finite(out->Bdot, 9) || !ur5_parallel_finite(out->g, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 49)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -25347,12 +25611,18 @@ static void ur5_parallel_task_space_regressor_zero(ur5_parallel_task_space_regre
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_task_space_regressor_in_dense[sizeof(ur5_parallel_task_space_regressor_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_task_space_regressor_out_dense[sizeof(ur5_parallel_task_space_regressor_out) == 91 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_task_space_regressor_eval(const ur5_parallel_task_space_regressor_in* in, ur5_parallel_task_space_regressor_out* out, ur5_parallel_task_space_regressor_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->r, 3) || !ur5_parallel_finite(in->r_dot, 3)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->r, 3) || ur5_parallel_tiny(in->r_dot, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25368,7 +25638,7 @@ int ur5_parallel_task_space_regressor_eval(const ur5_parallel_task_space_regress
   work->res[1] = out->pivot_ratio;
   if (ur5_parallel_task_space_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->Y, 90) || !ur5_parallel_finite(out->pivot_ratio, 1)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 91)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -25409,12 +25679,18 @@ static void ur5_parallel_gravity_regressor_zero(ur5_parallel_gravity_regressor_o
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_gravity_regressor_in_dense[sizeof(ur5_parallel_gravity_regressor_in) == 3 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_gravity_regressor_out_dense[sizeof(ur5_parallel_gravity_regressor_out) == 73 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_gravity_regressor_eval(const ur5_parallel_gravity_regressor_in* in, ur5_parallel_gravity_regressor_out* out, ur5_parallel_gravity_regressor_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 3);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     in = &work->flushed;
@@ -25425,7 +25701,7 @@ int ur5_parallel_gravity_regressor_eval(const ur5_parallel_gravity_regressor_in*
   work->res[2] = out->pivot_ratio;
   if (ur5_parallel_gravity_regressor(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->G, 36) || !ur5_parallel_finite(out->G_q, 36) || !ur5_parallel_finite(out->pivot_ratio, 1)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 73)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
@@ -25502,12 +25778,18 @@ static int ur5_parallel_parallel_inverse_dynamics_refuse(const ur5_parallel_para
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_inverse_dynamics_in_dense[sizeof(ur5_parallel_parallel_inverse_dynamics_in) == 30 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_inverse_dynamics_out_dense[sizeof(ur5_parallel_parallel_inverse_dynamics_out) == 26 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_inverse_dynamics_eval(const ur5_parallel_parallel_inverse_dynamics_in* in, ur5_parallel_parallel_inverse_dynamics_out* out, ur5_parallel_parallel_inverse_dynamics_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_inverse_dynamics_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->x_d_dot, 3) || !ur5_parallel_finite(in->x_d_ddot, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 3) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->m_d, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->x_d_dot, 3) || ur5_parallel_tiny(in->x_d_ddot, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 3) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->m_d, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 30);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25558,7 +25840,7 @@ int ur5_parallel_parallel_inverse_dynamics_eval(const ur5_parallel_parallel_inve
   if (ur5_parallel_parallel_inverse_dynamics(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (!(out->gain_margin[0] > 0)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->a, 3) || !ur5_parallel_finite(out->delta_x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->z_next, 3) || !ur5_parallel_finite(out->gain_margin, 1) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 26)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -25649,12 +25931,18 @@ static int ur5_parallel_parallel_passivity_refuse(const ur5_parallel_parallel_pa
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_passivity_in_dense[sizeof(ur5_parallel_parallel_passivity_in) == 28 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_passivity_out_dense[sizeof(ur5_parallel_parallel_passivity_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_in* in, ur5_parallel_parallel_passivity_out* out, ur5_parallel_parallel_passivity_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_passivity_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->x_d_dot, 3) || !ur5_parallel_finite(in->x_d_ddot, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 3) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->lambda_1, 1) || !ur5_parallel_finite(in->lambda_2, 1)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->x_d_dot, 3) || ur5_parallel_tiny(in->x_d_ddot, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 3) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->lambda_1, 1) || ur5_parallel_tiny(in->lambda_2, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 28);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25699,7 +25987,7 @@ int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_i
   work->res[10] = out->pivot_ratio;
   if (ur5_parallel_parallel_passivity(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->r, 3) || !ur5_parallel_finite(out->r_dot, 3) || !ur5_parallel_finite(out->e, 3) || !ur5_parallel_finite(out->delta_x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->z_next, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 31)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -25791,12 +26079,18 @@ static int ur5_parallel_parallel_passivity_adaptive_refuse(const ur5_parallel_pa
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_passivity_adaptive_in_dense[sizeof(ur5_parallel_parallel_passivity_adaptive_in) == 958 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_passivity_adaptive_out_dense[sizeof(ur5_parallel_parallel_passivity_adaptive_out) == 91 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_passivity_adaptive_in* in, ur5_parallel_parallel_passivity_adaptive_out* out, ur5_parallel_parallel_passivity_adaptive_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_passivity_adaptive_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->x_d_dot, 3) || !ur5_parallel_finite(in->x_d_ddot, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 33) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->lambda_1, 1) || !ur5_parallel_finite(in->lambda_2, 1) || !ur5_parallel_finite(in->Gamma, 900)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->x_d_dot, 3) || ur5_parallel_tiny(in->x_d_ddot, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 33) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->lambda_1, 1) || ur5_parallel_tiny(in->lambda_2, 1) || ur5_parallel_tiny(in->Gamma, 900)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 958);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25845,7 +26139,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_pa
   work->res[11] = out->pi_hat_dot;
   if (ur5_parallel_parallel_passivity_adaptive(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->r, 3) || !ur5_parallel_finite(out->r_dot, 3) || !ur5_parallel_finite(out->e, 3) || !ur5_parallel_finite(out->delta_x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->z_next, 33) || !ur5_parallel_finite(out->pivot_ratio, 1) || !ur5_parallel_finite(out->pi_hat_dot, 30)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 91)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -25933,12 +26227,18 @@ static int ur5_parallel_parallel_pid_refuse(const ur5_parallel_parallel_pid_in* 
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_pid_in_dense[sizeof(ur5_parallel_parallel_pid_in) == 35 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_pid_out_dense[sizeof(ur5_parallel_parallel_pid_out) == 22 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_pid_eval(const ur5_parallel_parallel_pid_in* in, ur5_parallel_parallel_pid_out* out, ur5_parallel_parallel_pid_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_pid_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 3) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1) || !ur5_parallel_finite(in->theta_hat, 12)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 3) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1) || ur5_parallel_tiny(in->theta_hat, 12)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 35);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -25981,7 +26281,7 @@ int ur5_parallel_parallel_pid_eval(const ur5_parallel_parallel_pid_in* in, ur5_p
   work->res[7] = out->pivot_ratio;
   if (ur5_parallel_parallel_pid(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->z_next, 3) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 22)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -26069,12 +26369,18 @@ static int ur5_parallel_parallel_pid_adaptive_gravity_refuse(const ur5_parallel_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_pid_adaptive_gravity_in_dense[sizeof(ur5_parallel_parallel_pid_adaptive_gravity_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_pid_adaptive_gravity_out_dense[sizeof(ur5_parallel_parallel_pid_adaptive_gravity_out) == 34 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_pid_adaptive_gravity_eval(const ur5_parallel_parallel_pid_adaptive_gravity_in* in, ur5_parallel_parallel_pid_adaptive_gravity_out* out, ur5_parallel_parallel_pid_adaptive_gravity_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_pid_adaptive_gravity_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 15) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1) || !ur5_parallel_finite(in->nu, 1) || !ur5_parallel_finite(in->delta, 1)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 15) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1) || ur5_parallel_tiny(in->nu, 1) || ur5_parallel_tiny(in->delta, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -26121,7 +26427,7 @@ int ur5_parallel_parallel_pid_adaptive_gravity_eval(const ur5_parallel_parallel_
   work->res[7] = out->pivot_ratio;
   if (ur5_parallel_parallel_pid_adaptive_gravity(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->z_next, 15) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->pivot_ratio, 1)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 34)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -26212,12 +26518,18 @@ static int ur5_parallel_parallel_output_feedback_refuse(const ur5_parallel_paral
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_output_feedback_in_dense[sizeof(ur5_parallel_parallel_output_feedback_in) == 31 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_output_feedback_out_dense[sizeof(ur5_parallel_parallel_output_feedback_out) == 33 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_output_feedback_eval(const ur5_parallel_parallel_output_feedback_in* in, ur5_parallel_parallel_output_feedback_out* out, ur5_parallel_parallel_output_feedback_workspace* work) {
+  int scan;
   int status = UR5_PARALLEL_STATUS_OK;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_output_feedback_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->q_dot, 3) || !ur5_parallel_finite(in->x_d, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->z, 9) || !ur5_parallel_finite(in->dt, 1) || !ur5_parallel_finite(in->k_P, 1) || !ur5_parallel_finite(in->k_D, 1) || !ur5_parallel_finite(in->k_F, 1) || !ur5_parallel_finite(in->k_I, 1) || !ur5_parallel_finite(in->alpha, 1) || !ur5_parallel_finite(in->beta, 1)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->q_dot, 3) || ur5_parallel_tiny(in->x_d, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->z, 9) || ur5_parallel_tiny(in->dt, 1) || ur5_parallel_tiny(in->k_P, 1) || ur5_parallel_tiny(in->k_D, 1) || ur5_parallel_tiny(in->k_F, 1) || ur5_parallel_tiny(in->k_I, 1) || ur5_parallel_tiny(in->alpha, 1) || ur5_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 31);  /* every input, one pass */
+  if (scan < 0) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.q_dot, 3);
@@ -26268,7 +26580,7 @@ int ur5_parallel_parallel_output_feedback_eval(const ur5_parallel_parallel_outpu
   if (ur5_parallel_parallel_output_feedback(work->arg, work->res, work->iw, work->w, 0)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_EVAL_FAILED);
   if (!(out->gain_margin[0] > 0)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_parallel_finite(out->tau, 3) || !ur5_parallel_finite(out->tau_unsaturated, 3) || !ur5_parallel_finite(out->tau_safe, 3) || !ur5_parallel_finite(out->z_next, 9) || !ur5_parallel_finite(out->u, 3) || !ur5_parallel_finite(out->x, 3) || !ur5_parallel_finite(out->delta_f, 3) || !ur5_parallel_finite(out->pivot_ratio, 1) || !ur5_parallel_finite(out->v, 3) || !ur5_parallel_finite(out->k_phi, 1) || !ur5_parallel_finite(out->gain_margin, 1)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_parallel_finite(out, 33)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -26320,11 +26632,17 @@ static void ur5_parallel_parallel_output_feedback_init_zero(ur5_parallel_paralle
   for (k = 0; k < 9; ++k) out->z0[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_parallel_parallel_output_feedback_init_in_dense[sizeof(ur5_parallel_parallel_output_feedback_init_in) == 11 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_parallel_parallel_output_feedback_init_out_dense[sizeof(ur5_parallel_parallel_output_feedback_init_out) == 9 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_parallel_parallel_output_feedback_init_eval(const ur5_parallel_parallel_output_feedback_init_in* in, ur5_parallel_parallel_output_feedback_init_out* out, ur5_parallel_parallel_output_feedback_init_workspace* work) {
+  int scan;
   if (!out) return UR5_PARALLEL_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NULL_POINTER; }
-  if (!ur5_parallel_finite(in->q, 3) || !ur5_parallel_finite(in->f_d, 3) || !ur5_parallel_finite(in->f_meas, 3) || !ur5_parallel_finite(in->alpha, 1) || !ur5_parallel_finite(in->beta, 1)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
-  if (ur5_parallel_tiny(in->q, 3) || ur5_parallel_tiny(in->f_d, 3) || ur5_parallel_tiny(in->f_meas, 3) || ur5_parallel_tiny(in->alpha, 1) || ur5_parallel_tiny(in->beta, 1)) {  /* read as 0 */
+  scan = ur5_parallel_scan(in, 11);  /* every input, one pass */
+  if (scan < 0) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_parallel_flush(work->flushed.q, 3);
     ur5_parallel_flush(work->flushed.f_d, 3);
@@ -26342,7 +26660,7 @@ int ur5_parallel_parallel_output_feedback_init_eval(const ur5_parallel_parallel_
   work->arg[4] = in->beta;
   work->res[0] = out->z0;
   if (ur5_parallel_parallel_output_feedback_init(work->arg, work->res, work->iw, work->w, 0)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_EVAL_FAILED; }
-  if (!ur5_parallel_finite(out->z0, 9)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_parallel_finite(out, 9)) { ur5_parallel_parallel_output_feedback_init_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_PARALLEL_STATUS_OK;
 }
 

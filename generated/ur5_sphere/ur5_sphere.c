@@ -151,7 +151,18 @@ static const casadi_int casadi_s4[3] = {6, 3, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
 /* ur5_sphere_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[6] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -167,23 +178,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -199,7 +210,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -342,7 +353,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -387,7 +398,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -401,7 +412,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -425,7 +436,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -439,7 +450,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -452,8 +463,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -468,44 +479,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -522,7 +533,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -583,7 +594,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -648,7 +659,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -658,7 +669,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -1003,7 +1014,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1039,11 +1050,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1146,7 +1157,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1159,12 +1170,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1187,7 +1198,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1208,7 +1219,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1226,8 +1237,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1237,7 +1248,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1246,25 +1257,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1279,7 +1290,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1293,7 +1304,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1303,97 +1314,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1467,19 +1478,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1489,19 +1500,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1591,67 +1602,73 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_dynamics_work_bytes(casadi_int *sz_arg, casa
 
 /* ur5_sphere_surface:(u[3],u_dot[3])->(phi[6],J_r[6x3],J_r_dot_u_dot[6],B[6x3]) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18;
   a00=1.4999999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=sin(a01);
   a03=(a00*a02);
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=cos(a04);
   a03=(a03*a05);
   a06=6.1103300000000005e-01;
   a03=(a03+a06);
-  if (res[0]!=0) res[0][0]=a03;
+  if (hg_res0) hg_res0[0]=a03;
   a03=cos(a01);
   a06=(a00*a03);
   a07=(a06*a05);
   a08=4.0784000000000001e-02;
   a08=(a07-a08);
-  if (res[0]!=0) res[0][1]=a08;
+  if (hg_res0) hg_res0[1]=a08;
   a08=sin(a04);
   a09=(a00*a08);
   a10=2.7470800000000001e-01;
   a09=(a09+a10);
-  if (res[0]!=0) res[0][2]=a09;
+  if (hg_res0) hg_res0[2]=a09;
   a09=1.5707960000000001e+00;
   a01=(a01+a09);
-  if (res[0]!=0) res[0][3]=a01;
-  if (res[0]!=0) res[0][4]=a04;
-  a04=arg[0]? arg[0][2] : 0;
+  if (hg_res0) hg_res0[3]=a01;
+  if (hg_res0) hg_res0[4]=a04;
+  a04=hg_arg0[2];
   a01=1.5715930000000000e+00;
   a04=(a04+a01);
-  if (res[0]!=0) res[0][5]=a04;
-  if (res[1]!=0) res[1][0]=a07;
+  if (hg_res0) hg_res0[5]=a04;
+  if (hg_res1) hg_res1[0]=a07;
   a07=-1.4999999999999999e-01;
   a04=(a07*a02);
   a01=(a04*a05);
-  if (res[1]!=0) res[1][1]=a01;
+  if (hg_res1) hg_res1[1]=a01;
   a01=0.;
-  if (res[1]!=0) res[1][2]=a01;
+  if (hg_res1) hg_res1[2]=a01;
   a09=1.;
-  if (res[1]!=0) res[1][3]=a09;
-  if (res[1]!=0) res[1][4]=a01;
-  if (res[1]!=0) res[1][5]=a01;
+  if (hg_res1) hg_res1[3]=a09;
+  if (hg_res1) hg_res1[4]=a01;
+  if (hg_res1) hg_res1[5]=a01;
   a10=(a04*a08);
-  if (res[1]!=0) res[1][6]=a10;
+  if (hg_res1) hg_res1[6]=a10;
   a10=(a07*a08);
   a11=(a10*a03);
-  if (res[1]!=0) res[1][7]=a11;
+  if (hg_res1) hg_res1[7]=a11;
   a11=(a00*a05);
-  if (res[1]!=0) res[1][8]=a11;
-  if (res[1]!=0) res[1][9]=a01;
-  if (res[1]!=0) res[1][10]=a09;
-  if (res[1]!=0) res[1][11]=a01;
-  if (res[1]!=0) res[1][12]=a01;
-  if (res[1]!=0) res[1][13]=a01;
-  if (res[1]!=0) res[1][14]=a01;
-  if (res[1]!=0) res[1][15]=a01;
-  if (res[1]!=0) res[1][16]=a01;
-  if (res[1]!=0) res[1][17]=a09;
-  a11=arg[1]? arg[1][1] : 0;
-  a12=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[8]=a11;
+  if (hg_res1) hg_res1[9]=a01;
+  if (hg_res1) hg_res1[10]=a09;
+  if (hg_res1) hg_res1[11]=a01;
+  if (hg_res1) hg_res1[12]=a01;
+  if (hg_res1) hg_res1[13]=a01;
+  if (hg_res1) hg_res1[14]=a01;
+  if (hg_res1) hg_res1[15]=a01;
+  if (hg_res1) hg_res1[16]=a01;
+  if (hg_res1) hg_res1[17]=a09;
+  a11=hg_arg1[1];
+  a12=hg_arg1[0];
   a13=(a03*a12);
   a13=(a07*a13);
   a14=(a08*a13);
@@ -1667,7 +1684,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17+a06);
   a17=(a12*a17);
   a14=(a14-a17);
-  if (res[2]!=0) res[2][0]=a14;
+  if (hg_res2) hg_res2[0]=a14;
   a13=(a05*a13);
   a04=(a04*a18);
   a13=(a13-a04);
@@ -1678,14 +1695,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07-a10);
   a07=(a11*a07);
   a12=(a12+a07);
-  if (res[2]!=0) res[2][1]=a12;
+  if (hg_res2) hg_res2[1]=a12;
   a18=(a00*a18);
   a11=(a11*a18);
   a11=(-a11);
-  if (res[2]!=0) res[2][2]=a11;
-  if (res[2]!=0) res[2][3]=a01;
-  if (res[2]!=0) res[2][4]=a01;
-  if (res[2]!=0) res[2][5]=a01;
+  if (hg_res2) hg_res2[2]=a11;
+  if (hg_res2) hg_res2[3]=a01;
+  if (hg_res2) hg_res2[4]=a01;
+  if (hg_res2) hg_res2[5]=a01;
   a11=casadi_fabs(a05);
   a18=(a03*a11);
   a12=2.2499999999999999e-02;
@@ -1696,41 +1713,41 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a09=(a12*a05);
   a18=(a18/a09);
   a18=(-a18);
-  if (res[3]!=0) res[3][0]=a18;
+  if (hg_res3) hg_res3[0]=a18;
   a18=(a02*a11);
   a18=(a18/a09);
-  if (res[3]!=0) res[3][1]=a18;
-  if (res[3]!=0) res[3][2]=a01;
+  if (hg_res3) hg_res3[1]=a18;
+  if (hg_res3) hg_res3[2]=a01;
   a00=(a00*a11);
   a00=(a00/a12);
-  if (res[3]!=0) res[3][3]=a00;
-  if (res[3]!=0) res[3][4]=a01;
-  if (res[3]!=0) res[3][5]=a01;
+  if (hg_res3) hg_res3[3]=a00;
+  if (hg_res3) hg_res3[4]=a01;
+  if (hg_res3) hg_res3[5]=a01;
   a00=9.8893635286829795e-01;
   a12=(a00*a02);
   a12=(a12*a08);
-  if (res[3]!=0) res[3][6]=a12;
+  if (hg_res3) hg_res3[6]=a12;
   a00=(a00*a08);
   a00=(a00*a03);
-  if (res[3]!=0) res[3][7]=a00;
+  if (hg_res3) hg_res3[7]=a00;
   a00=-9.8893635286829795e-01;
   a00=(a00*a05);
-  if (res[3]!=0) res[3][8]=a00;
-  if (res[3]!=0) res[3][9]=a01;
+  if (hg_res3) hg_res3[8]=a00;
+  if (hg_res3) hg_res3[9]=a01;
   a00=1.4834045293024500e-01;
-  if (res[3]!=0) res[3][10]=a00;
-  if (res[3]!=0) res[3][11]=a01;
+  if (hg_res3) hg_res3[10]=a00;
+  if (hg_res3) hg_res3[11]=a01;
   a02=(a02*a05);
   a02=(-a02);
-  if (res[3]!=0) res[3][12]=a02;
+  if (hg_res3) hg_res3[12]=a02;
   a03=(a03*a05);
   a03=(-a03);
-  if (res[3]!=0) res[3][13]=a03;
+  if (hg_res3) hg_res3[13]=a03;
   a08=(-a08);
-  if (res[3]!=0) res[3][14]=a08;
-  if (res[3]!=0) res[3][15]=a01;
-  if (res[3]!=0) res[3][16]=a01;
-  if (res[3]!=0) res[3][17]=a01;
+  if (hg_res3) hg_res3[14]=a08;
+  if (hg_res3) hg_res3[15]=a01;
+  if (hg_res3) hg_res3[16]=a01;
+  if (hg_res3) hg_res3[17]=a01;
   return 0;
 }
 
@@ -1816,6 +1833,13 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_surface_work_bytes(casadi_int *sz_arg, casad
 
 /* ur5_sphere_surface_coordinates:(q[6],q_dot[6])->(u[3],u_dot[3],X[6],residual,pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -1823,12 +1847,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a36, a37, a38, a39, a40, a41, a42, a43, a44, a45, a46, a47;
   casadi_real a48;
   a00=4.8966386501092529e-12;
-  a01=arg[0]? arg[0][1] : 0;
+  a01=hg_arg0[1];
   a02=cos(a01);
   a01=sin(a01);
   a03=(a00*a01);
   a04=(a02+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
   a07=(a04*a06);
   a08=(a00*a02);
@@ -1836,7 +1860,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a05=sin(a05);
   a01=(a08*a05);
   a07=(a07+a01);
-  a01=arg[0]? arg[0][3] : 0;
+  a01=hg_arg0[3];
   a09=cos(a01);
   a10=(a00*a09);
   a01=sin(a01);
@@ -1849,7 +1873,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a09+a01);
   a13=(a12*a04);
   a11=(a11+a13);
-  a13=arg[0]? arg[0][4] : 0;
+  a13=hg_arg0[4];
   a14=sin(a13);
   a15=(a11*a14);
   a16=(a00*a15);
@@ -1857,7 +1881,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=(a01+a09);
   a07=(a07*a01);
   a17=(a17-a07);
-  a07=arg[0]? arg[0][5] : 0;
+  a07=hg_arg0[5];
   a09=cos(a07);
   a18=(a17*a09);
   a13=cos(a13);
@@ -1871,7 +1895,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a18=atan2(a16,a00);
   a19=1.5707960000000001e+00;
   a19=(a18-a19);
-  if (res[0]!=0) res[0][0]=a19;
+  if (hg_res0) hg_res0[0]=a19;
   a11=(a11*a09);
   a20=(a17*a07);
   a11=(a11+a20);
@@ -1880,8 +1904,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16+a00);
   a16=sqrt(a16);
   a11=atan2(a11,a16);
-  if (res[0]!=0) res[0][1]=a11;
-  a16=arg[0]? arg[0][0] : 0;
+  if (hg_res0) hg_res0[1]=a11;
+  a16=hg_arg0[0];
   a00=sin(a16);
   a20=(a00*a08);
   a21=(a20*a06);
@@ -1928,7 +1952,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a23=atan2(a23,a04);
   a04=1.5715930000000000e+00;
   a04=(a23-a04);
-  if (res[0]!=0) res[0][2]=a04;
+  if (hg_res0) hg_res0[2]=a04;
   a04=1.4999999999999999e-01;
   a07=cos(a19);
   a10=(a04*a07);
@@ -1949,7 +1973,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a28+a30);
   a09=(a28-a09);
   a31=(a16*a09);
-  a32=arg[1]? arg[1][1] : 0;
+  a32=hg_arg1[1];
   a31=(a31*a32);
   a33=1.3585000000000000e-01;
   a34=(a33*a16);
@@ -1970,30 +1994,30 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a39=(a39-a22);
   a22=(a29*a39);
   a38=(a38+a22);
-  a40=arg[1]? arg[1][0] : 0;
+  a40=hg_arg1[0];
   a41=(a38*a40);
   a31=(a31-a41);
   a08=(a28-a08);
   a41=(a16*a08);
-  a42=arg[1]? arg[1][2] : 0;
+  a42=hg_arg1[2];
   a41=(a41*a42);
   a31=(a31+a41);
   a12=(a28-a12);
   a41=(a16*a12);
-  a43=arg[1]? arg[1][3] : 0;
+  a43=hg_arg1[3];
   a41=(a41*a43);
   a31=(a31+a41);
   a41=(a21*a12);
   a37=(a38-a37);
   a44=(a17*a37);
   a41=(a41-a44);
-  a44=arg[1]? arg[1][4] : 0;
+  a44=hg_arg1[4];
   a41=(a41*a44);
   a31=(a31+a41);
   a41=(a39*a30);
   a45=(a15*a22);
   a41=(a41-a45);
-  a45=arg[1]? arg[1][5] : 0;
+  a45=hg_arg1[5];
   a41=(a41*a45);
   a31=(a31+a41);
   a41=(a10*a31);
@@ -2153,8 +2177,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03*a31);
   a41=(a41-a03);
   a41=(a41/a12);
-  if (res[1]!=0) res[1][0]=a41;
-  if (res[1]!=0) res[1][1]=a31;
+  if (hg_res1) hg_res1[0]=a41;
+  if (hg_res1) hg_res1[1]=a31;
   a08=(a08*a35);
   a08=(a08/a01);
   a16=(a08*a16);
@@ -2180,13 +2204,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a15);
   a08=(a08*a45);
   a40=(a40+a08);
-  if (res[1]!=0) res[1][2]=a40;
-  if (res[2]!=0) res[2][0]=a29;
-  if (res[2]!=0) res[2][1]=a38;
-  if (res[2]!=0) res[2][2]=a28;
-  if (res[2]!=0) res[2][3]=a18;
-  if (res[2]!=0) res[2][4]=a11;
-  if (res[2]!=0) res[2][5]=a23;
+  if (hg_res1) hg_res1[2]=a40;
+  if (hg_res2) hg_res2[0]=a29;
+  if (hg_res2) hg_res2[1]=a38;
+  if (hg_res2) hg_res2[2]=a28;
+  if (hg_res2) hg_res2[3]=a18;
+  if (hg_res2) hg_res2[4]=a11;
+  if (hg_res2) hg_res2[5]=a23;
   a19=(a04*a19);
   a19=(a19*a01);
   a23=6.1103300000000005e-01;
@@ -2205,7 +2229,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=casadi_sq(a28);
   a29=(a29+a28);
   a29=sqrt(a29);
-  if (res[3]!=0) res[3][0]=a29;
+  if (hg_res3) hg_res3[0]=a29;
   a29=casadi_fabs(a24);
   a47=casadi_fabs(a47);
   a29=casadi_fmax(a29,a47);
@@ -2221,7 +2245,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a29=(a29<=a01);
   a29=(a29?a30:0);
   a24=casadi_fmin(a24,a29);
-  if (res[4]!=0) res[4][0]=a24;
+  if (hg_res4) hg_res4[0]=a24;
   return 0;
 }
 
@@ -2309,6 +2333,16 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_surface_coordinates_work_bytes(casadi_int *s
 
 /* ur5_sphere_surface_dynamics:(q[6],q_dot[6],u[3],u_dot[3],tau[6])->(H[6x3],N_cal[6],u_ddot[3],lambda[3],pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -2329,10 +2363,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a192, a193, a194, a195, a196, a197, a198, a199, a200, a201, a202, a203;
   casadi_real a204, a205, a206, a207, a208, a209, a210, a211;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -2350,7 +2384,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=sin(a016);
   a018=(a015*a017);
   a016=cos(a016);
@@ -2365,7 +2399,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a015*a016);
   a024=(a008*a017);
   a023=(a023-a024);
-  a024=arg[0]? arg[0][3] : 0;
+  a024=hg_arg0[3];
   a025=sin(a024);
   a026=(a003*a025);
   a024=cos(a024);
@@ -2382,7 +2416,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a024+a026);
   a033=(a018*a026);
   a032=(a032-a033);
-  a033=arg[0]? arg[0][4] : 0;
+  a033=hg_arg0[4];
   a034=sin(a033);
   a035=(a032*a034);
   a033=cos(a033);
@@ -2391,10 +2425,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a031*a035);
   a036=(a030-a036);
   a037=-1.4999999999999999e-01;
-  a038=arg[2]? arg[2][0] : 0;
+  a038=hg_arg2[0];
   a039=sin(a038);
   a040=(a037*a039);
-  a041=arg[2]? arg[2][1] : 0;
+  a041=hg_arg2[1];
   a042=cos(a041);
   a043=(a040*a042);
   a044=8.9159000000000002e-02;
@@ -2526,7 +2560,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a068*a033);
   a089=(a002*a034);
   a088=(a088+a089);
-  a089=arg[0]? arg[0][5] : 0;
+  a089=hg_arg0[5];
   a090=cos(a089);
   a091=(a088*a090);
   a089=sin(a089);
@@ -2924,7 +2958,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a066*a083);
   a149=(a149-a154);
   a149=(a149-a148);
-  if (res[0]!=0) res[0][0]=a149;
+  if (hg_res0) hg_res0[0]=a149;
   a149=(a055*a083);
   a154=(a054*a084);
   a149=(a149+a154);
@@ -2936,7 +2970,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a155);
   a156=(a137*a148);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][1]=a149;
+  if (hg_res0) hg_res0[1]=a149;
   a149=(a071*a083);
   a157=(a070*a084);
   a149=(a149+a157);
@@ -2945,7 +2979,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a154);
   a149=(a149+a155);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][2]=a149;
+  if (hg_res0) hg_res0[2]=a149;
   a149=(a072*a083);
   a157=(a047*a084);
   a149=(a149+a157);
@@ -2954,7 +2988,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a154);
   a149=(a149+a155);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][3]=a149;
+  if (hg_res0) hg_res0[3]=a149;
   a149=(a074*a083);
   a156=(a073*a084);
   a149=(a149+a156);
@@ -2966,7 +3000,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a156);
   a156=(a140*a148);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][4]=a149;
+  if (hg_res0) hg_res0[4]=a149;
   a083=(a076*a083);
   a084=(a075*a084);
   a083=(a083+a084);
@@ -2978,7 +3012,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a153);
   a148=(a141*a148);
   a083=(a083-a148);
-  if (res[0]!=0) res[0][5]=a083;
+  if (hg_res0) hg_res0[5]=a083;
   a041=sin(a041);
   a083=(a037*a041);
   a148=(a083*a038);
@@ -3058,7 +3092,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a158=(a066*a112);
   a157=(a157-a158);
   a157=(a157-a154);
-  if (res[0]!=0) res[0][6]=a157;
+  if (hg_res0) hg_res0[6]=a157;
   a157=(a055*a112);
   a158=(a054*a124);
   a157=(a157+a158);
@@ -3070,7 +3104,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157+a159);
   a160=(a137*a154);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][7]=a157;
+  if (hg_res0) hg_res0[7]=a157;
   a157=(a071*a112);
   a161=(a070*a124);
   a157=(a157+a161);
@@ -3079,7 +3113,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a158);
   a157=(a157+a159);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][8]=a157;
+  if (hg_res0) hg_res0[8]=a157;
   a157=(a072*a112);
   a161=(a047*a124);
   a157=(a157+a161);
@@ -3088,7 +3122,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a158);
   a157=(a157+a159);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][9]=a157;
+  if (hg_res0) hg_res0[9]=a157;
   a157=(a074*a112);
   a160=(a073*a124);
   a157=(a157+a160);
@@ -3100,7 +3134,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157+a160);
   a160=(a140*a154);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][10]=a157;
+  if (hg_res0) hg_res0[10]=a157;
   a112=(a076*a112);
   a124=(a075*a124);
   a112=(a112+a124);
@@ -3112,7 +3146,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112+a156);
   a154=(a141*a154);
   a112=(a112-a154);
-  if (res[0]!=0) res[0][11]=a112;
+  if (hg_res0) hg_res0[11]=a112;
   a112=(1./a152);
   a112=(a112/a152);
   a154=(a142*a112);
@@ -3149,7 +3183,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a036*a156);
   a157=(a157-a160);
   a157=(a157+a112);
-  if (res[0]!=0) res[0][12]=a157;
+  if (hg_res0) hg_res0[12]=a157;
   a157=(a115*a155);
   a160=(a055*a154);
   a159=(a054*a156);
@@ -3161,7 +3195,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a159);
   a158=(a137*a112);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][13]=a157;
+  if (hg_res0) hg_res0[13]=a157;
   a157=(a117*a155);
   a161=(a071*a154);
   a162=(a070*a156);
@@ -3170,7 +3204,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a160);
   a157=(a157-a159);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][14]=a157;
+  if (hg_res0) hg_res0[14]=a157;
   a157=(a118*a155);
   a161=(a072*a154);
   a162=(a047*a156);
@@ -3179,7 +3213,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a160);
   a157=(a157-a159);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][15]=a157;
+  if (hg_res0) hg_res0[15]=a157;
   a157=(a140*a112);
   a158=(a074*a154);
   a159=(a073*a156);
@@ -3191,7 +3225,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a159=(a131*a124);
   a158=(a158+a159);
   a157=(a157-a158);
-  if (res[0]!=0) res[0][16]=a157;
+  if (hg_res0) hg_res0[16]=a157;
   a155=(a116*a155);
   a154=(a076*a154);
   a156=(a075*a156);
@@ -3203,7 +3237,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=(a155-a124);
   a112=(a141*a112);
   a155=(a155+a112);
-  if (res[0]!=0) res[0][17]=a155;
+  if (hg_res0) hg_res0[17]=a155;
   a155=6.6600000000000001e-03;
   a112=1.5107400000000000e-02;
   a124=4.0949999999999997e-03;
@@ -3355,11 +3389,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=-2.4534188239275001e-01;
   a175=(a175-a176);
   a155=(a155+a175);
-  a175=arg[3]? arg[3][0] : 0;
+  a175=hg_arg3[0];
   a176=(a038*a175);
   a176=(a037*a176);
   a171=(a042*a176);
-  a168=arg[3]? arg[3][1] : 0;
+  a168=hg_arg3[1];
   a174=(a041*a168);
   a186=(a040*a174);
   a171=(a171-a186);
@@ -3372,8 +3406,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037-a083);
   a037=(a168*a037);
   a171=(a171+a037);
-  a037=arg[1]? arg[1][0] : 0;
-  a083=arg[1]? arg[1][1] : 0;
+  a037=hg_arg1[0];
+  a083=hg_arg1[1];
   a004=(a004*a083);
   a188=(a003*a004);
   a005=(a005*a083);
@@ -3388,7 +3422,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a191=(a191-a193);
   a193=(a011*a192);
   a191=(a191-a193);
-  a194=arg[1]? arg[1][2] : 0;
+  a194=hg_arg1[2];
   a195=(a016*a194);
   a196=(a015*a195);
   a197=(a014*a190);
@@ -3407,7 +3441,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a004=(a191+a004);
   a199=(a020*a192);
   a199=(a004-a199);
-  a200=arg[1]? arg[1][3] : 0;
+  a200=hg_arg1[3];
   a024=(a024*a200);
   a201=(a003*a024);
   a025=(a025*a200);
@@ -3430,7 +3464,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a202=(a202+a189);
   a189=(a022*a202);
   a189=(a199+a189);
-  a024=arg[1]? arg[1][4] : 0;
+  a024=hg_arg1[4];
   a008=(a033*a024);
   a015=(a032*a008);
   a197=(a029*a197);
@@ -3515,7 +3549,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a203=(a203-a049);
   a203=(a024*a203);
   a023=(a023+a203);
-  a203=arg[1]? arg[1][5] : 0;
+  a203=hg_arg1[5];
   a049=(a030*a206);
   a189=(a196-a189);
   a046=(a052*a189);
@@ -4600,7 +4634,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a014);
   a100=(a100-a011);
   a079=(a079+a100);
-  if (res[1]!=0) res[1][0]=a079;
+  if (hg_res1) hg_res1[0]=a079;
   a100=(a133*a087);
   a165=(a034*a165);
   a165=(a165*a034);
@@ -4668,7 +4702,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a181+a000);
   a110=(a110+a000);
   a100=(a100+a110);
-  if (res[1]!=0) res[1][1]=a100;
+  if (hg_res1) hg_res1[1]=a100;
   a110=(a142*a087);
   a000=(a179*a119);
   a110=(a110+a000);
@@ -4679,7 +4713,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a110+a169);
   a110=(a110+a161);
   a110=(a110+a181);
-  if (res[1]!=0) res[1][2]=a110;
+  if (hg_res1) hg_res1[2]=a110;
   a181=(a184*a087);
   a000=(a159*a119);
   a181=(a181+a000);
@@ -4690,7 +4724,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=(a181+a169);
   a181=(a181+a161);
   a181=(a181+a094);
-  if (res[1]!=0) res[1][3]=a181;
+  if (hg_res1) hg_res1[3]=a181;
   a094=(a167*a087);
   a161=(a164*a119);
   a094=(a094+a161);
@@ -4701,7 +4735,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a157*a166);
   a094=(a094+a166);
   a094=(a094+a195);
-  if (res[1]!=0) res[1][4]=a094;
+  if (hg_res1) hg_res1[4]=a094;
   a087=(a185*a087);
   a119=(a156*a119);
   a087=(a087+a119);
@@ -4712,13 +4746,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=(a154*a176);
   a087=(a087+a176);
   a087=(a087+a040);
-  if (res[1]!=0) res[1][5]=a087;
-  a040=arg[4]? arg[4][1] : 0;
+  if (hg_res1) hg_res1[5]=a087;
+  a040=hg_arg4[1];
   a040=(a040-a100);
   a100=casadi_fmax(a155,a078);
   a100=sqrt(a100);
   a133=(a133/a100);
-  a176=arg[4]? arg[4][0] : 0;
+  a176=hg_arg4[0];
   a176=(a176-a079);
   a176=(a176/a100);
   a079=(a133*a176);
@@ -4732,7 +4766,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a183=(a142*a133);
   a179=(a179-a183);
   a179=(a179/a163);
-  a183=arg[4]? arg[4][2] : 0;
+  a183=hg_arg4[2];
   a183=(a183-a110);
   a110=(a142*a176);
   a119=(a179*a040);
@@ -4754,7 +4788,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a195=(a195+a166);
   a162=(a162-a195);
   a162=(a162/a119);
-  a195=arg[4]? arg[4][3] : 0;
+  a195=hg_arg4[3];
   a195=(a195-a181);
   a181=(a184*a176);
   a166=(a159*a040);
@@ -4787,7 +4821,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a161+a027);
   a164=(a164-a161);
   a164=(a164/a166);
-  a161=arg[4]? arg[4][4] : 0;
+  a161=hg_arg4[4];
   a161=(a161-a094);
   a094=(a167*a176);
   a027=(a169*a040);
@@ -4832,7 +4866,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a156*a164);
   a013=(a013+a033);
   a013=(a013/a027);
-  a033=arg[4]? arg[4][5] : 0;
+  a033=hg_arg4[5];
   a033=(a033-a087);
   a087=(a185*a176);
   a019=(a175*a040);
@@ -5584,8 +5618,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=(a082*a152);
   a020=(a020-a082);
   a020=(a020/a054);
-  if (res[2]!=0) res[2][0]=a020;
-  if (res[2]!=0) res[2][1]=a152;
+  if (hg_res2) hg_res2[0]=a020;
+  if (hg_res2) hg_res2[1]=a152;
   a040=(a137*a040);
   a176=(a176+a040);
   a183=(a137*a183);
@@ -5703,11 +5737,11 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a055*a026);
   a123=(a123+a055);
   a176=(a176-a123);
-  if (res[2]!=0) res[2][2]=a176;
-  if (res[3]!=0) res[3][0]=a075;
-  if (res[3]!=0) res[3][1]=a130;
+  if (hg_res2) hg_res2[2]=a176;
+  if (hg_res3) hg_res3[0]=a075;
+  if (hg_res3) hg_res3[1]=a130;
   a026=(-a026);
-  if (res[3]!=0) res[3][2]=a026;
+  if (hg_res3) hg_res3[2]=a026;
   a026=casadi_fabs(a077);
   a085=casadi_fabs(a085);
   a026=casadi_fmax(a026,a085);
@@ -5783,7 +5817,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a073=casadi_fmin(a073,a047);
   a155=casadi_fmin(a155,a073);
   a077=casadi_fmin(a077,a155);
-  if (res[4]!=0) res[4][0]=a077;
+  if (hg_res4) hg_res4[0]=a077;
   return 0;
 }
 
@@ -5877,6 +5911,30 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_surface_dynamics_work_bytes(casadi_int *sz_a
 
 /* ur5_sphere_cole_control:(q[6],q_dot[6],u_d[3],u_dot_d[3],u_ddot_d[3],lambda_d[3],f_meas[6],z[3],k_p,k_v,k_f,dt)->(tau[6],tau_unsaturated[6],tau_safe[6],u[3],u_dot[3],lambda[3],e_r[3],e_f[3],z_next[3],residual,pivot_ratio,lambda_d_unilateral) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
+  casadi_real* hg_res11 = res[11];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5900,23 +5958,23 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -5932,7 +5990,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a023=(a001*a009);
   a024=(a010+a023);
-  a025=arg[0]? arg[0][4] : 0;
+  a025=hg_arg0[4];
   a026=cos(a025);
   a027=(a018*a015);
   a028=(a027*a014);
@@ -6075,7 +6133,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=-2.4534188239275001e-01;
   a039=(a039-a040);
   a000=(a000+a039);
-  a039=arg[0]? arg[0][0] : 0;
+  a039=hg_arg0[0];
   a040=cos(a039);
   a042=(a042+a003);
   a035=(a040*a042);
@@ -6645,24 +6703,24 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a186=(a104*a123);
   a181=(a181-a186);
   a181=(a181-a180);
-  a186=arg[4]? arg[4][0] : 0;
-  a187=arg[9]? arg[9][0] : 0;
-  a188=arg[3]? arg[3][0] : 0;
-  a189=arg[1]? arg[1][1] : 0;
+  a186=hg_arg4[0];
+  a187=hg_arg9[0];
+  a188=hg_arg3[0];
+  a189=hg_arg1[1];
   a190=(a093*a189);
-  a191=arg[1]? arg[1][0] : 0;
+  a191=hg_arg1[0];
   a192=(a104*a191);
   a190=(a190-a192);
-  a192=arg[1]? arg[1][2] : 0;
+  a192=hg_arg1[2];
   a193=(a109*a192);
   a190=(a190+a193);
-  a193=arg[1]? arg[1][3] : 0;
+  a193=hg_arg1[3];
   a194=(a111*a193);
   a190=(a190+a194);
-  a194=arg[1]? arg[1][4] : 0;
+  a194=hg_arg1[4];
   a195=(a113*a194);
   a190=(a190+a195);
-  a195=arg[1]? arg[1][5] : 0;
+  a195=hg_arg1[5];
   a196=(a115*a195);
   a190=(a190+a196);
   a196=(a122*a190);
@@ -6748,8 +6806,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=(a188-a196);
   a188=(a187*a188);
   a186=(a186+a188);
-  a188=arg[8]? arg[8][0] : 0;
-  a199=arg[2]? arg[2][0] : 0;
+  a188=hg_arg8[0];
+  a199=hg_arg2[0];
   a199=(a199-a078);
   a201=sin(a199);
   a199=cos(a199);
@@ -6831,12 +6889,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a208=(a104*a200);
   a207=(a207-a208);
   a207=(a207-a206);
-  a208=arg[4]? arg[4][1] : 0;
-  a209=arg[3]? arg[3][1] : 0;
+  a208=hg_arg4[1];
+  a209=hg_arg3[1];
   a209=(a209-a190);
   a209=(a187*a209);
   a208=(a208+a209);
-  a209=arg[2]? arg[2][1] : 0;
+  a209=hg_arg2[1];
   a209=(a209-a084);
   a210=sin(a209);
   a209=cos(a209);
@@ -6881,8 +6939,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a216=(a068*a211);
   a215=(a215-a216);
   a215=(a215+a207);
-  a216=arg[4]? arg[4][2] : 0;
-  a217=arg[3]? arg[3][2] : 0;
+  a216=hg_arg4[2];
+  a217=hg_arg3[2];
   a218=(a169*a189);
   a218=(a191+a218);
   a219=(a169*a192);
@@ -6896,7 +6954,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a217-a218);
   a187=(a187*a217);
   a216=(a216+a187);
-  a187=arg[2]? arg[2][2] : 0;
+  a187=hg_arg2[2];
   a217=1.5715930000000000e+00;
   a132=(a132-a217);
   a187=(a187-a132);
@@ -8337,27 +8395,27 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=sqrt(a155);
   a124=(a155*a085);
   a171=(a171/a124);
-  a174=arg[5]? arg[5][0] : 0;
-  a172=arg[10]? arg[10][0] : 0;
-  a066=arg[7]? arg[7][0] : 0;
-  a071=arg[11]? arg[11][0] : 0;
-  a067=arg[6]? arg[6][1] : 0;
+  a174=hg_arg5[0];
+  a172=hg_arg10[0];
+  a066=hg_arg7[0];
+  a071=hg_arg11[0];
+  a067=hg_arg6[1];
   a178=(a171*a067);
   a138=(a120*a000);
   a138=(a138/a124);
-  a124=arg[6]? arg[6][0] : 0;
+  a124=hg_arg6[0];
   a082=(a138*a124);
   a178=(a178-a082);
   a082=(a119*a000);
   a082=(a082/a155);
   a155=(a085*a136);
-  a075=arg[6]? arg[6][3] : 0;
+  a075=hg_arg6[3];
   a155=(a155*a075);
   a001=(a085*a133);
-  a161=arg[6]? arg[6][4] : 0;
+  a161=hg_arg6[4];
   a001=(a001*a161);
   a155=(a155+a001);
-  a001=arg[6]? arg[6][5] : 0;
+  a001=hg_arg6[5];
   a001=(a165*a001);
   a155=(a155-a001);
   a155=(a082*a155);
@@ -8384,7 +8442,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a130+a206);
   a206=-9.8893635286829795e-01;
   a206=(a206*a085);
-  a063=arg[6]? arg[6][2] : 0;
+  a063=hg_arg6[2];
   a150=(a206*a063);
   a130=(a130+a150);
   a150=1.4834045293024500e-01;
@@ -8457,8 +8515,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a172*a066);
   a174=(a174+a129);
   a171=(a171*a174);
-  a129=arg[5]? arg[5][1] : 0;
-  a179=arg[7]? arg[7][1] : 0;
+  a129=hg_arg5[1];
+  a179=hg_arg7[1];
   a075=(a129-a130);
   a145=(a071*a075);
   a179=(a179+a145);
@@ -8466,8 +8524,8 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a145);
   a200=(a200*a129);
   a171=(a171+a200);
-  a200=arg[5]? arg[5][2] : 0;
-  a145=arg[7]? arg[7][2] : 0;
+  a200=hg_arg5[2];
+  a145=hg_arg7[2];
   a223=(a200+a124);
   a071=(a071*a223);
   a145=(a145+a071);
@@ -8484,7 +8542,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a104*a094);
   a120=(a120-a161);
   a215=(a215+a120);
-  if (res[0]!=0) res[0][0]=a215;
+  if (hg_res0) hg_res0[0]=a215;
   a120=(a219*a181);
   a029=(a025*a029);
   a029=(a029*a025);
@@ -8579,7 +8637,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a160*a150);
   a093=(a093+a160);
   a120=(a120+a093);
-  if (res[0]!=0) res[0][1]=a120;
+  if (hg_res0) hg_res0[1]=a120;
   a093=(a187*a181);
   a129=(a045*a221);
   a093=(a093+a129);
@@ -8608,7 +8666,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=(a109+a135);
   a109=(a109+a160);
   a093=(a093+a109);
-  if (res[0]!=0) res[0][2]=a093;
+  if (hg_res0) hg_res0[2]=a093;
   a109=(a050*a181);
   a148=(a019*a221);
   a109=(a109+a148);
@@ -8637,7 +8695,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a111=(a111+a135);
   a111=(a111+a160);
   a109=(a109+a111);
-  if (res[0]!=0) res[0][3]=a109;
+  if (hg_res0) hg_res0[3]=a109;
   a111=(a031*a181);
   a160=(a028*a221);
   a111=(a111+a160);
@@ -8668,7 +8726,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a162*a150);
   a113=(a113+a162);
   a111=(a111+a113);
-  if (res[0]!=0) res[0][4]=a111;
+  if (hg_res0) hg_res0[4]=a111;
   a181=(a229*a181);
   a221=(a016*a221);
   a181=(a181+a221);
@@ -8699,13 +8757,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163*a150);
   a115=(a115+a163);
   a181=(a181+a115);
-  if (res[0]!=0) res[0][5]=a181;
-  if (res[1]!=0) res[1][0]=a215;
-  if (res[1]!=0) res[1][1]=a120;
-  if (res[1]!=0) res[1][2]=a093;
-  if (res[1]!=0) res[1][3]=a109;
-  if (res[1]!=0) res[1][4]=a111;
-  if (res[1]!=0) res[1][5]=a181;
+  if (hg_res0) hg_res0[5]=a181;
+  if (hg_res1) hg_res1[0]=a215;
+  if (hg_res1) hg_res1[1]=a120;
+  if (hg_res1) hg_res1[2]=a093;
+  if (hg_res1) hg_res1[3]=a109;
+  if (hg_res1) hg_res1[4]=a111;
+  if (hg_res1) hg_res1[5]=a181;
   a181=(a007*a168);
   a111=(a006*a203);
   a181=(a181-a111);
@@ -8811,7 +8869,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a053*a191);
   a014=(a014+a053);
   a014=(-a014);
-  if (res[2]!=0) res[2][0]=a014;
+  if (hg_res2) hg_res2[0]=a014;
   a026=(a026*a061);
   a025=(a025*a044);
   a026=(a026-a025);
@@ -8827,42 +8885,42 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=7.9317791664200868e+01;
   a007=(a007*a189);
   a020=(a020-a007);
-  if (res[2]!=0) res[2][1]=a020;
+  if (hg_res2) hg_res2[1]=a020;
   a020=1.6736345220999361e+01;
   a020=(a020*a192);
   a055=(a055-a020);
-  if (res[2]!=0) res[2][2]=a055;
+  if (hg_res2) hg_res2[2]=a055;
   a055=4.8233061875030003e+00;
   a055=(a055*a193);
   a026=(a026-a055);
-  if (res[2]!=0) res[2][3]=a026;
+  if (hg_res2) hg_res2[3]=a026;
   a026=5.0648400000000002e+00;
   a026=(a026*a194);
   a026=(-a026);
-  if (res[2]!=0) res[2][4]=a026;
+  if (hg_res2) hg_res2[4]=a026;
   a026=3.4272946290799999e-01;
   a026=(a026*a195);
   a026=(-a026);
-  if (res[2]!=0) res[2][5]=a026;
-  if (res[3]!=0) res[3][0]=a078;
-  if (res[3]!=0) res[3][1]=a084;
-  if (res[3]!=0) res[3][2]=a132;
-  if (res[4]!=0) res[4][0]=a196;
-  if (res[4]!=0) res[4][1]=a190;
-  if (res[4]!=0) res[4][2]=a218;
-  if (res[5]!=0) res[5][0]=a178;
-  if (res[5]!=0) res[5][1]=a130;
+  if (hg_res2) hg_res2[5]=a026;
+  if (hg_res3) hg_res3[0]=a078;
+  if (hg_res3) hg_res3[1]=a084;
+  if (hg_res3) hg_res3[2]=a132;
+  if (hg_res4) hg_res4[0]=a196;
+  if (hg_res4) hg_res4[1]=a190;
+  if (hg_res4) hg_res4[2]=a218;
+  if (hg_res5) hg_res5[0]=a178;
+  if (hg_res5) hg_res5[1]=a130;
   a124=(-a124);
-  if (res[5]!=0) res[5][2]=a124;
-  if (res[6]!=0) res[6][0]=a201;
-  if (res[6]!=0) res[6][1]=a210;
-  if (res[6]!=0) res[6][2]=a217;
-  if (res[7]!=0) res[7][0]=a001;
-  if (res[7]!=0) res[7][1]=a075;
-  if (res[7]!=0) res[7][2]=a223;
-  if (res[8]!=0) res[8][0]=a066;
-  if (res[8]!=0) res[8][1]=a179;
-  if (res[8]!=0) res[8][2]=a145;
+  if (hg_res5) hg_res5[2]=a124;
+  if (hg_res6) hg_res6[0]=a201;
+  if (hg_res6) hg_res6[1]=a210;
+  if (hg_res6) hg_res6[2]=a217;
+  if (hg_res7) hg_res7[0]=a001;
+  if (hg_res7) hg_res7[1]=a075;
+  if (hg_res7) hg_res7[2]=a223;
+  if (hg_res8) hg_res8[0]=a066;
+  if (hg_res8) hg_res8[1]=a179;
+  if (hg_res8) hg_res8[2]=a145;
   a079=(a119*a079);
   a079=(a079*a085);
   a085=6.1103300000000005e-01;
@@ -8881,7 +8939,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=casadi_sq(a090);
   a068=(a068+a090);
   a068=sqrt(a068);
-  if (res[9]!=0) res[9][0]=a068;
+  if (hg_res9) hg_res9[0]=a068;
   a068=casadi_fabs(a116);
   a125=casadi_fabs(a125);
   a068=casadi_fmax(a068,a125);
@@ -8933,11 +8991,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067/a198);
   a155=casadi_fmin(a155,a067);
   a116=casadi_fmin(a116,a155);
-  if (res[10]!=0) res[10][0]=a116;
+  if (hg_res10) hg_res10[0]=a116;
   a116=0.;
   a116=(a116<=a200);
   a116=(a116?a142:0);
-  if (res[11]!=0) res[11][0]=a116;
+  if (hg_res11) hg_res11[0]=a116;
   return 0;
 }
 
@@ -9059,19 +9117,22 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_cole_control_work_bytes(casadi_int *sz_arg, 
 
 /* ur5_sphere_cole_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -9096,11 +9157,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -9204,11 +9265,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -9223,30 +9284,30 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -9326,6 +9387,31 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_cole_control_safe_work_bytes(casadi_int *sz_
 
 /* ur5_sphere_tick_001:(q[6],q_dot[6],u_d[3],u_dot_d[3],u_ddot_d[3],lambda_d[3],f_meas[6],z[3],k_p,k_v,k_f,dt)->(tau[6],tau_unsaturated[6],tau_safe[6],u[3],u_dot[3],lambda[3],e_r[3],e_f[3],z_next[3],residual,pivot_ratio,lambda_d_unilateral,X[6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
+  casadi_real* hg_res11 = res[11];
+  casadi_real* hg_res12 = res[12];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -9349,23 +9435,23 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -9381,7 +9467,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a023=(a001*a009);
   a024=(a010+a023);
-  a025=arg[0]? arg[0][4] : 0;
+  a025=hg_arg0[4];
   a026=cos(a025);
   a027=(a018*a015);
   a028=(a027*a014);
@@ -9524,7 +9610,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=-2.4534188239275001e-01;
   a039=(a039-a040);
   a000=(a000+a039);
-  a039=arg[0]? arg[0][0] : 0;
+  a039=hg_arg0[0];
   a040=cos(a039);
   a042=(a042+a003);
   a035=(a040*a042);
@@ -10094,24 +10180,24 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a187=(a105*a124);
   a182=(a182-a187);
   a182=(a182-a181);
-  a187=arg[4]? arg[4][0] : 0;
-  a188=arg[9]? arg[9][0] : 0;
-  a189=arg[3]? arg[3][0] : 0;
-  a190=arg[1]? arg[1][1] : 0;
+  a187=hg_arg4[0];
+  a188=hg_arg9[0];
+  a189=hg_arg3[0];
+  a190=hg_arg1[1];
   a191=(a094*a190);
-  a192=arg[1]? arg[1][0] : 0;
+  a192=hg_arg1[0];
   a193=(a105*a192);
   a191=(a191-a193);
-  a193=arg[1]? arg[1][2] : 0;
+  a193=hg_arg1[2];
   a194=(a110*a193);
   a191=(a191+a194);
-  a194=arg[1]? arg[1][3] : 0;
+  a194=hg_arg1[3];
   a195=(a112*a194);
   a191=(a191+a195);
-  a195=arg[1]? arg[1][4] : 0;
+  a195=hg_arg1[4];
   a196=(a114*a195);
   a191=(a191+a196);
-  a196=arg[1]? arg[1][5] : 0;
+  a196=hg_arg1[5];
   a197=(a116*a196);
   a191=(a191+a197);
   a197=(a123*a191);
@@ -10197,8 +10283,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a189-a197);
   a189=(a188*a189);
   a187=(a187+a189);
-  a189=arg[8]? arg[8][0] : 0;
-  a200=arg[2]? arg[2][0] : 0;
+  a189=hg_arg8[0];
+  a200=hg_arg2[0];
   a200=(a200-a079);
   a202=sin(a200);
   a200=cos(a200);
@@ -10280,12 +10366,12 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a209=(a105*a201);
   a208=(a208-a209);
   a208=(a208-a207);
-  a209=arg[4]? arg[4][1] : 0;
-  a210=arg[3]? arg[3][1] : 0;
+  a209=hg_arg4[1];
+  a210=hg_arg3[1];
   a210=(a210-a191);
   a210=(a188*a210);
   a209=(a209+a210);
-  a210=arg[2]? arg[2][1] : 0;
+  a210=hg_arg2[1];
   a210=(a210-a085);
   a211=sin(a210);
   a210=cos(a210);
@@ -10330,8 +10416,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a217=(a068*a212);
   a216=(a216-a217);
   a216=(a216+a208);
-  a217=arg[4]? arg[4][2] : 0;
-  a218=arg[3]? arg[3][2] : 0;
+  a217=hg_arg4[2];
+  a218=hg_arg3[2];
   a219=(a170*a190);
   a219=(a192+a219);
   a220=(a170*a193);
@@ -10345,7 +10431,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a218=(a218-a219);
   a188=(a188*a218);
   a217=(a217+a188);
-  a188=arg[2]? arg[2][2] : 0;
+  a188=hg_arg2[2];
   a218=1.5715930000000000e+00;
   a218=(a133-a218);
   a188=(a188-a218);
@@ -11786,27 +11872,27 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a156=sqrt(a156);
   a125=(a156*a086);
   a172=(a172/a125);
-  a175=arg[5]? arg[5][0] : 0;
-  a173=arg[10]? arg[10][0] : 0;
-  a066=arg[7]? arg[7][0] : 0;
-  a071=arg[11]? arg[11][0] : 0;
-  a067=arg[6]? arg[6][1] : 0;
+  a175=hg_arg5[0];
+  a173=hg_arg10[0];
+  a066=hg_arg7[0];
+  a071=hg_arg11[0];
+  a067=hg_arg6[1];
   a179=(a172*a067);
   a139=(a121*a000);
   a139=(a139/a125);
-  a125=arg[6]? arg[6][0] : 0;
+  a125=hg_arg6[0];
   a083=(a139*a125);
   a179=(a179-a083);
   a083=(a120*a000);
   a083=(a083/a156);
   a156=(a086*a137);
-  a075=arg[6]? arg[6][3] : 0;
+  a075=hg_arg6[3];
   a156=(a156*a075);
   a001=(a086*a134);
-  a162=arg[6]? arg[6][4] : 0;
+  a162=hg_arg6[4];
   a001=(a001*a162);
   a156=(a156+a001);
-  a001=arg[6]? arg[6][5] : 0;
+  a001=hg_arg6[5];
   a001=(a166*a001);
   a156=(a156-a001);
   a156=(a083*a156);
@@ -11833,7 +11919,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a131=(a131+a207);
   a207=-9.8893635286829795e-01;
   a207=(a207*a086);
-  a063=arg[6]? arg[6][2] : 0;
+  a063=hg_arg6[2];
   a151=(a207*a063);
   a131=(a131+a151);
   a151=1.4834045293024500e-01;
@@ -11906,8 +11992,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a173*a066);
   a175=(a175+a130);
   a172=(a172*a175);
-  a130=arg[5]? arg[5][1] : 0;
-  a180=arg[7]? arg[7][1] : 0;
+  a130=hg_arg5[1];
+  a180=hg_arg7[1];
   a075=(a130-a131);
   a146=(a071*a075);
   a180=(a180+a146);
@@ -11915,8 +12001,8 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a130=(a130+a146);
   a201=(a201*a130);
   a172=(a172+a201);
-  a201=arg[5]? arg[5][2] : 0;
-  a146=arg[7]? arg[7][2] : 0;
+  a201=hg_arg5[2];
+  a146=hg_arg7[2];
   a225=(a201+a125);
   a071=(a071*a225);
   a146=(a146+a071);
@@ -11933,7 +12019,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a105*a095);
   a121=(a121-a162);
   a216=(a216+a121);
-  if (res[0]!=0) res[0][0]=a216;
+  if (hg_res0) hg_res0[0]=a216;
   a121=(a221*a182);
   a029=(a025*a029);
   a029=(a029*a025);
@@ -12028,7 +12114,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a161*a151);
   a094=(a094+a161);
   a121=(a121+a094);
-  if (res[0]!=0) res[0][1]=a121;
+  if (hg_res0) hg_res0[1]=a121;
   a094=(a188*a182);
   a130=(a045*a223);
   a094=(a094+a130);
@@ -12057,7 +12143,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a110+a136);
   a110=(a110+a161);
   a094=(a094+a110);
-  if (res[0]!=0) res[0][2]=a094;
+  if (hg_res0) hg_res0[2]=a094;
   a110=(a050*a182);
   a149=(a019*a223);
   a110=(a110+a149);
@@ -12086,7 +12172,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112+a136);
   a112=(a112+a161);
   a110=(a110+a112);
-  if (res[0]!=0) res[0][3]=a110;
+  if (hg_res0) hg_res0[3]=a110;
   a112=(a031*a182);
   a161=(a028*a223);
   a112=(a112+a161);
@@ -12117,7 +12203,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163*a151);
   a114=(a114+a163);
   a112=(a112+a114);
-  if (res[0]!=0) res[0][4]=a112;
+  if (hg_res0) hg_res0[4]=a112;
   a182=(a231*a182);
   a223=(a016*a223);
   a182=(a182+a223);
@@ -12148,13 +12234,13 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a164=(a164*a151);
   a116=(a116+a164);
   a182=(a182+a116);
-  if (res[0]!=0) res[0][5]=a182;
-  if (res[1]!=0) res[1][0]=a216;
-  if (res[1]!=0) res[1][1]=a121;
-  if (res[1]!=0) res[1][2]=a094;
-  if (res[1]!=0) res[1][3]=a110;
-  if (res[1]!=0) res[1][4]=a112;
-  if (res[1]!=0) res[1][5]=a182;
+  if (hg_res0) hg_res0[5]=a182;
+  if (hg_res1) hg_res1[0]=a216;
+  if (hg_res1) hg_res1[1]=a121;
+  if (hg_res1) hg_res1[2]=a094;
+  if (hg_res1) hg_res1[3]=a110;
+  if (hg_res1) hg_res1[4]=a112;
+  if (hg_res1) hg_res1[5]=a182;
   a182=(a007*a169);
   a112=(a006*a204);
   a182=(a182-a112);
@@ -12260,7 +12346,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a053*a192);
   a014=(a014+a053);
   a014=(-a014);
-  if (res[2]!=0) res[2][0]=a014;
+  if (hg_res2) hg_res2[0]=a014;
   a026=(a026*a061);
   a025=(a025*a044);
   a026=(a026-a025);
@@ -12276,42 +12362,42 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=7.9317791664200868e+01;
   a007=(a007*a190);
   a020=(a020-a007);
-  if (res[2]!=0) res[2][1]=a020;
+  if (hg_res2) hg_res2[1]=a020;
   a020=1.6736345220999361e+01;
   a020=(a020*a193);
   a055=(a055-a020);
-  if (res[2]!=0) res[2][2]=a055;
+  if (hg_res2) hg_res2[2]=a055;
   a055=4.8233061875030003e+00;
   a055=(a055*a194);
   a026=(a026-a055);
-  if (res[2]!=0) res[2][3]=a026;
+  if (hg_res2) hg_res2[3]=a026;
   a026=5.0648400000000002e+00;
   a026=(a026*a195);
   a026=(-a026);
-  if (res[2]!=0) res[2][4]=a026;
+  if (hg_res2) hg_res2[4]=a026;
   a026=3.4272946290799999e-01;
   a026=(a026*a196);
   a026=(-a026);
-  if (res[2]!=0) res[2][5]=a026;
-  if (res[3]!=0) res[3][0]=a079;
-  if (res[3]!=0) res[3][1]=a085;
-  if (res[3]!=0) res[3][2]=a218;
-  if (res[4]!=0) res[4][0]=a197;
-  if (res[4]!=0) res[4][1]=a191;
-  if (res[4]!=0) res[4][2]=a219;
-  if (res[5]!=0) res[5][0]=a179;
-  if (res[5]!=0) res[5][1]=a131;
+  if (hg_res2) hg_res2[5]=a026;
+  if (hg_res3) hg_res3[0]=a079;
+  if (hg_res3) hg_res3[1]=a085;
+  if (hg_res3) hg_res3[2]=a218;
+  if (hg_res4) hg_res4[0]=a197;
+  if (hg_res4) hg_res4[1]=a191;
+  if (hg_res4) hg_res4[2]=a219;
+  if (hg_res5) hg_res5[0]=a179;
+  if (hg_res5) hg_res5[1]=a131;
   a125=(-a125);
-  if (res[5]!=0) res[5][2]=a125;
-  if (res[6]!=0) res[6][0]=a202;
-  if (res[6]!=0) res[6][1]=a211;
-  if (res[6]!=0) res[6][2]=a220;
-  if (res[7]!=0) res[7][0]=a001;
-  if (res[7]!=0) res[7][1]=a075;
-  if (res[7]!=0) res[7][2]=a225;
-  if (res[8]!=0) res[8][0]=a066;
-  if (res[8]!=0) res[8][1]=a180;
-  if (res[8]!=0) res[8][2]=a146;
+  if (hg_res5) hg_res5[2]=a125;
+  if (hg_res6) hg_res6[0]=a202;
+  if (hg_res6) hg_res6[1]=a211;
+  if (hg_res6) hg_res6[2]=a220;
+  if (hg_res7) hg_res7[0]=a001;
+  if (hg_res7) hg_res7[1]=a075;
+  if (hg_res7) hg_res7[2]=a225;
+  if (hg_res8) hg_res8[0]=a066;
+  if (hg_res8) hg_res8[1]=a180;
+  if (hg_res8) hg_res8[2]=a146;
   a080=(a120*a080);
   a080=(a080*a086);
   a086=6.1103300000000005e-01;
@@ -12330,7 +12416,7 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=casadi_sq(a120);
   a080=(a080+a120);
   a080=sqrt(a080);
-  if (res[9]!=0) res[9][0]=a080;
+  if (hg_res9) hg_res9[0]=a080;
   a080=casadi_fabs(a117);
   a126=casadi_fabs(a126);
   a080=casadi_fmax(a080,a126);
@@ -12382,17 +12468,17 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067/a199);
   a156=casadi_fmin(a156,a067);
   a117=casadi_fmin(a117,a156);
-  if (res[10]!=0) res[10][0]=a117;
+  if (hg_res10) hg_res10[0]=a117;
   a117=0.;
   a117=(a117<=a201);
   a117=(a117?a143:0);
-  if (res[11]!=0) res[11][0]=a117;
-  if (res[12]!=0) res[12][0]=a068;
-  if (res[12]!=0) res[12][1]=a105;
-  if (res[12]!=0) res[12][2]=a091;
-  if (res[12]!=0) res[12][3]=a078;
-  if (res[12]!=0) res[12][4]=a085;
-  if (res[12]!=0) res[12][5]=a133;
+  if (hg_res11) hg_res11[0]=a117;
+  if (hg_res12) hg_res12[0]=a068;
+  if (hg_res12) hg_res12[1]=a105;
+  if (hg_res12) hg_res12[2]=a091;
+  if (hg_res12) hg_res12[3]=a078;
+  if (hg_res12) hg_res12[4]=a085;
+  if (hg_res12) hg_res12[5]=a133;
   return 0;
 }
 
@@ -12516,19 +12602,22 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_tick_001_work_bytes(casadi_int *sz_arg, casa
 
 /* ur5_sphere_tick_001_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -12553,11 +12642,11 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -12661,11 +12750,11 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -12680,30 +12769,30 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -12788,6 +12877,9 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_tick_001_safe_work_bytes(casadi_int *sz_arg,
 
 #include "ur5_sphere.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -12834,22 +12926,67 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_tick_001_safe_work_bytes(casadi_int *sz_arg,
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_sphere_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_sphere_bits;
+#else
+typedef uint64_t ur5_sphere_bits;
+#endif
+typedef char ur5_sphere_bits_match[sizeof(ur5_sphere_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_sphere_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_SPHERE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_sphere_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPHERE_TINY_INPUT;
-  return any;
+/* One entry of ur5_sphere_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_sphere_scan1(const unsigned char* b, ur5_sphere_bits* hi, ur5_sphere_bits* lo) {
+  ur5_sphere_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_sphere_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_sphere_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_sphere_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_SPHERE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_SPHERE_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_sphere_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_SPHERE_TINY_INPUT;
+  ur5_sphere_bits m_inf, m_tiny, hi = 0, lo = (ur5_sphere_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_sphere_bits)(m_inf << 1);
+  m_tiny = (ur5_sphere_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_sphere_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_sphere_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_sphere_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_SPHERE_TINY_INPUT in magnitude set to 0. */
@@ -12937,11 +13074,17 @@ static void ur5_sphere_dynamics_zero(ur5_sphere_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_dynamics_in_dense[sizeof(ur5_sphere_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_dynamics_out_dense[sizeof(ur5_sphere_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynamics_out* out, ur5_sphere_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_sphere_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_flush(work->flushed.q, 6);
     ur5_sphere_flush(work->flushed.q_dot, 6);
@@ -12956,7 +13099,7 @@ int ur5_sphere_dynamics_eval(const ur5_sphere_dynamics_in* in, ur5_sphere_dynami
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_sphere_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  if (!ur5_sphere_finite(out->M, 36) || !ur5_sphere_finite(out->h, 6) || !ur5_sphere_finite(out->g, 6) || !ur5_sphere_finite(out->oMf, 16) || !ur5_sphere_finite(out->J, 36) || !ur5_sphere_finite(out->J_dot_q_dot, 6)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out, 106)) { ur5_sphere_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -12996,11 +13139,17 @@ static void ur5_sphere_surface_zero(ur5_sphere_surface_out* out) {
   for (k = 0; k < 18; ++k) out->B[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_surface_in_dense[sizeof(ur5_sphere_surface_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_surface_out_dense[sizeof(ur5_sphere_surface_out) == 48 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_out* out, ur5_sphere_surface_workspace* work) {
+  int scan;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_tiny(in->u, 3) || ur5_sphere_tiny(in->u_dot, 3)) {  /* read as 0 */
+  scan = ur5_sphere_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_flush(work->flushed.u, 3);
     ur5_sphere_flush(work->flushed.u_dot, 3);
@@ -13013,7 +13162,7 @@ int ur5_sphere_surface_eval(const ur5_sphere_surface_in* in, ur5_sphere_surface_
   work->res[2] = out->J_r_dot_u_dot;
   work->res[3] = out->B;
   if (ur5_sphere_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
-  if (!ur5_sphere_finite(out->phi, 6) || !ur5_sphere_finite(out->J_r, 18) || !ur5_sphere_finite(out->J_r_dot_u_dot, 6) || !ur5_sphere_finite(out->B, 18)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out, 48)) { ur5_sphere_surface_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_SPHERE_STATUS_OK;
 }
 
@@ -13054,12 +13203,18 @@ static void ur5_sphere_surface_coordinates_zero(ur5_sphere_surface_coordinates_o
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_surface_coordinates_in_dense[sizeof(ur5_sphere_surface_coordinates_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_surface_coordinates_out_dense[sizeof(ur5_sphere_surface_coordinates_out) == 14 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in* in, ur5_sphere_surface_coordinates_out* out, ur5_sphere_surface_coordinates_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_STATUS_OK;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_sphere_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_flush(work->flushed.q, 6);
     ur5_sphere_flush(work->flushed.q_dot, 6);
@@ -13074,7 +13229,7 @@ int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in*
   work->res[4] = out->pivot_ratio;
   if (ur5_sphere_surface_coordinates(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_finite(out->u, 3) || !ur5_sphere_finite(out->u_dot, 3) || !ur5_sphere_finite(out->X, 6) || !ur5_sphere_finite(out->residual, 1) || !ur5_sphere_finite(out->pivot_ratio, 1)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out, 14)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_STATUS_OFF_MODEL) status = UR5_SPHERE_STATUS_OFF_MODEL;
@@ -13118,12 +13273,18 @@ static void ur5_sphere_surface_dynamics_zero(ur5_sphere_surface_dynamics_out* ou
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_surface_dynamics_in_dense[sizeof(ur5_sphere_surface_dynamics_in) == 24 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_surface_dynamics_out_dense[sizeof(ur5_sphere_surface_dynamics_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, ur5_sphere_surface_dynamics_out* out, ur5_sphere_surface_dynamics_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_STATUS_OK;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u, 3) || !ur5_sphere_finite(in->u_dot, 3) || !ur5_sphere_finite(in->tau, 6)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6) || ur5_sphere_tiny(in->u, 3) || ur5_sphere_tiny(in->u_dot, 3) || ur5_sphere_tiny(in->tau, 6)) {  /* read as 0 */
+  scan = ur5_sphere_scan(in, 24);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_flush(work->flushed.q, 6);
     ur5_sphere_flush(work->flushed.q_dot, 6);
@@ -13144,7 +13305,7 @@ int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, u
   work->res[4] = out->pivot_ratio;
   if (ur5_sphere_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_finite(out->H, 18) || !ur5_sphere_finite(out->N_cal, 6) || !ur5_sphere_finite(out->u_ddot, 3) || !ur5_sphere_finite(out->lambda, 3) || !ur5_sphere_finite(out->pivot_ratio, 1)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_finite(out, 31)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   return status;
@@ -13223,12 +13384,18 @@ static int ur5_sphere_cole_control_refuse(const ur5_sphere_cole_control_in* in, 
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_cole_control_in_dense[sizeof(ur5_sphere_cole_control_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_cole_control_out_dense[sizeof(ur5_sphere_cole_control_out) == 39 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_sphere_cole_control_out* out, ur5_sphere_cole_control_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_STATUS_OK;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_cole_control_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u_d, 3) || !ur5_sphere_finite(in->u_dot_d, 3) || !ur5_sphere_finite(in->u_ddot_d, 3) || !ur5_sphere_finite(in->lambda_d, 3) || !ur5_sphere_finite(in->f_meas, 6) || !ur5_sphere_finite(in->z, 3) || !ur5_sphere_finite(in->k_p, 1) || !ur5_sphere_finite(in->k_v, 1) || !ur5_sphere_finite(in->k_f, 1) || !ur5_sphere_finite(in->dt, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_INPUT);
-  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6) || ur5_sphere_tiny(in->u_d, 3) || ur5_sphere_tiny(in->u_dot_d, 3) || ur5_sphere_tiny(in->u_ddot_d, 3) || ur5_sphere_tiny(in->lambda_d, 3) || ur5_sphere_tiny(in->f_meas, 6) || ur5_sphere_tiny(in->z, 3) || ur5_sphere_tiny(in->k_p, 1) || ur5_sphere_tiny(in->k_v, 1) || ur5_sphere_tiny(in->k_f, 1) || ur5_sphere_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = ur5_sphere_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_flush(work->flushed.q, 6);
     ur5_sphere_flush(work->flushed.q_dot, 6);
@@ -13275,7 +13442,7 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
   if (ur5_sphere_cole_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_EVAL_FAILED);
   if (!(out->lambda_d_unilateral[0] > 0)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_finite(out->tau, 6) || !ur5_sphere_finite(out->tau_unsaturated, 6) || !ur5_sphere_finite(out->tau_safe, 6) || !ur5_sphere_finite(out->u, 3) || !ur5_sphere_finite(out->u_dot, 3) || !ur5_sphere_finite(out->lambda, 3) || !ur5_sphere_finite(out->e_r, 3) || !ur5_sphere_finite(out->e_f, 3) || !ur5_sphere_finite(out->z_next, 3) || !ur5_sphere_finite(out->residual, 1) || !ur5_sphere_finite(out->pivot_ratio, 1) || !ur5_sphere_finite(out->lambda_d_unilateral, 1)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_sphere_finite(out, 39)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_STATUS_OFF_MODEL) status = UR5_SPHERE_STATUS_OFF_MODEL;
@@ -13369,12 +13536,18 @@ static int ur5_sphere_tick_001_refuse(const ur5_sphere_tick_001_in* in, ur5_sphe
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_tick_001_in_dense[sizeof(ur5_sphere_tick_001_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_tick_001_out_dense[sizeof(ur5_sphere_tick_001_out) == 45 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_tick_001_eval(const ur5_sphere_tick_001_in* in, ur5_sphere_tick_001_out* out, ur5_sphere_tick_001_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_STATUS_OK;
   if (!out) return UR5_SPHERE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_tick_001_zero(out); return UR5_SPHERE_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_finite(in->q, 6) || !ur5_sphere_finite(in->q_dot, 6) || !ur5_sphere_finite(in->u_d, 3) || !ur5_sphere_finite(in->u_dot_d, 3) || !ur5_sphere_finite(in->u_ddot_d, 3) || !ur5_sphere_finite(in->lambda_d, 3) || !ur5_sphere_finite(in->f_meas, 6) || !ur5_sphere_finite(in->z, 3) || !ur5_sphere_finite(in->k_p, 1) || !ur5_sphere_finite(in->k_v, 1) || !ur5_sphere_finite(in->k_f, 1) || !ur5_sphere_finite(in->dt, 1)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_INPUT);
-  if (ur5_sphere_tiny(in->q, 6) || ur5_sphere_tiny(in->q_dot, 6) || ur5_sphere_tiny(in->u_d, 3) || ur5_sphere_tiny(in->u_dot_d, 3) || ur5_sphere_tiny(in->u_ddot_d, 3) || ur5_sphere_tiny(in->lambda_d, 3) || ur5_sphere_tiny(in->f_meas, 6) || ur5_sphere_tiny(in->z, 3) || ur5_sphere_tiny(in->k_p, 1) || ur5_sphere_tiny(in->k_v, 1) || ur5_sphere_tiny(in->k_f, 1) || ur5_sphere_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = ur5_sphere_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_flush(work->flushed.q, 6);
     ur5_sphere_flush(work->flushed.q_dot, 6);
@@ -13422,7 +13595,7 @@ int ur5_sphere_tick_001_eval(const ur5_sphere_tick_001_in* in, ur5_sphere_tick_0
   if (ur5_sphere_tick_001(work->arg, work->res, work->iw, work->w, 0)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_EVAL_FAILED);
   if (!(out->lambda_d_unilateral[0] > 0)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_INVALID_INPUT);  /* a precondition on the inputs does not hold */
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_finite(out->tau, 6) || !ur5_sphere_finite(out->tau_unsaturated, 6) || !ur5_sphere_finite(out->tau_safe, 6) || !ur5_sphere_finite(out->u, 3) || !ur5_sphere_finite(out->u_dot, 3) || !ur5_sphere_finite(out->lambda, 3) || !ur5_sphere_finite(out->e_r, 3) || !ur5_sphere_finite(out->e_f, 3) || !ur5_sphere_finite(out->z_next, 3) || !ur5_sphere_finite(out->residual, 1) || !ur5_sphere_finite(out->pivot_ratio, 1) || !ur5_sphere_finite(out->lambda_d_unilateral, 1) || !ur5_sphere_finite(out->X, 6)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_sphere_finite(out, 45)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_STATUS_OFF_MODEL) status = UR5_SPHERE_STATUS_OFF_MODEL;

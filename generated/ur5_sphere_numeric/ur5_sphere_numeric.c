@@ -148,7 +148,18 @@ static const casadi_int casadi_s4[3] = {6, 3, 1};
 static const casadi_int casadi_s5[3] = {1, 1, 1};
 
 /* ur5_sphere_numeric_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[6] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -164,23 +175,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -196,7 +207,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -339,7 +350,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -384,7 +395,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -398,7 +409,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -422,7 +433,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -436,7 +447,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -449,8 +460,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -465,44 +476,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -519,7 +530,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -580,7 +591,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -645,7 +656,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -655,7 +666,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -1000,7 +1011,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1036,11 +1047,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1143,7 +1154,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1156,12 +1167,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1184,7 +1195,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1205,7 +1216,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1223,8 +1234,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1234,7 +1245,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1243,25 +1254,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1276,7 +1287,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1290,7 +1301,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1300,97 +1311,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1464,19 +1475,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1486,19 +1497,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1588,67 +1599,74 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_dynamics_work_bytes(casadi_int *sz_a
 
 /* ur5_sphere_numeric_surface:(u[3],u_dot[3])->(phi[6],J_r[6x3],J_r_dot_u_dot[6],B[6x3],pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21;
   a00=1.4999999999999999e-01;
-  a01=arg[0]? arg[0][0] : 0;
+  a01=hg_arg0[0];
   a02=sin(a01);
   a03=(a00*a02);
-  a04=arg[0]? arg[0][1] : 0;
+  a04=hg_arg0[1];
   a05=cos(a04);
   a03=(a03*a05);
   a06=6.1103300000000005e-01;
   a03=(a03+a06);
-  if (res[0]!=0) res[0][0]=a03;
+  if (hg_res0) hg_res0[0]=a03;
   a03=cos(a01);
   a06=(a00*a03);
   a07=(a06*a05);
   a08=4.0784000000000001e-02;
   a08=(a07-a08);
-  if (res[0]!=0) res[0][1]=a08;
+  if (hg_res0) hg_res0[1]=a08;
   a08=sin(a04);
   a09=(a00*a08);
   a10=2.7470800000000001e-01;
   a09=(a09+a10);
-  if (res[0]!=0) res[0][2]=a09;
+  if (hg_res0) hg_res0[2]=a09;
   a09=1.5707960000000001e+00;
   a01=(a01+a09);
-  if (res[0]!=0) res[0][3]=a01;
-  if (res[0]!=0) res[0][4]=a04;
-  a04=arg[0]? arg[0][2] : 0;
+  if (hg_res0) hg_res0[3]=a01;
+  if (hg_res0) hg_res0[4]=a04;
+  a04=hg_arg0[2];
   a01=1.5715930000000000e+00;
   a04=(a04+a01);
-  if (res[0]!=0) res[0][5]=a04;
-  if (res[1]!=0) res[1][0]=a07;
+  if (hg_res0) hg_res0[5]=a04;
+  if (hg_res1) hg_res1[0]=a07;
   a04=-1.4999999999999999e-01;
   a01=(a04*a02);
   a09=(a01*a05);
-  if (res[1]!=0) res[1][1]=a09;
+  if (hg_res1) hg_res1[1]=a09;
   a10=0.;
-  if (res[1]!=0) res[1][2]=a10;
+  if (hg_res1) hg_res1[2]=a10;
   a11=1.;
-  if (res[1]!=0) res[1][3]=a11;
-  if (res[1]!=0) res[1][4]=a10;
-  if (res[1]!=0) res[1][5]=a10;
+  if (hg_res1) hg_res1[3]=a11;
+  if (hg_res1) hg_res1[4]=a10;
+  if (hg_res1) hg_res1[5]=a10;
   a12=(a01*a08);
-  if (res[1]!=0) res[1][6]=a12;
+  if (hg_res1) hg_res1[6]=a12;
   a13=(a04*a08);
   a14=(a13*a03);
-  if (res[1]!=0) res[1][7]=a14;
+  if (hg_res1) hg_res1[7]=a14;
   a15=(a00*a05);
-  if (res[1]!=0) res[1][8]=a15;
-  if (res[1]!=0) res[1][9]=a10;
-  if (res[1]!=0) res[1][10]=a11;
-  if (res[1]!=0) res[1][11]=a10;
-  if (res[1]!=0) res[1][12]=a10;
-  if (res[1]!=0) res[1][13]=a10;
-  if (res[1]!=0) res[1][14]=a10;
-  if (res[1]!=0) res[1][15]=a10;
-  if (res[1]!=0) res[1][16]=a10;
-  if (res[1]!=0) res[1][17]=a11;
-  a16=arg[1]? arg[1][1] : 0;
-  a17=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[8]=a15;
+  if (hg_res1) hg_res1[9]=a10;
+  if (hg_res1) hg_res1[10]=a11;
+  if (hg_res1) hg_res1[11]=a10;
+  if (hg_res1) hg_res1[12]=a10;
+  if (hg_res1) hg_res1[13]=a10;
+  if (hg_res1) hg_res1[14]=a10;
+  if (hg_res1) hg_res1[15]=a10;
+  if (hg_res1) hg_res1[16]=a10;
+  if (hg_res1) hg_res1[17]=a11;
+  a16=hg_arg1[1];
+  a17=hg_arg1[0];
   a18=(a03*a17);
   a18=(a04*a18);
   a19=(a08*a18);
@@ -1664,7 +1682,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=(a21+a06);
   a21=(a17*a21);
   a19=(a19-a21);
-  if (res[2]!=0) res[2][0]=a19;
+  if (hg_res2) hg_res2[0]=a19;
   a05=(a05*a18);
   a01=(a01*a08);
   a05=(a05-a01);
@@ -1675,14 +1693,14 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a03=(a03-a13);
   a03=(a16*a03);
   a17=(a17+a03);
-  if (res[2]!=0) res[2][1]=a17;
+  if (hg_res2) hg_res2[1]=a17;
   a00=(a00*a08);
   a16=(a16*a00);
   a16=(-a16);
-  if (res[2]!=0) res[2][2]=a16;
-  if (res[2]!=0) res[2][3]=a10;
-  if (res[2]!=0) res[2][4]=a10;
-  if (res[2]!=0) res[2][5]=a10;
+  if (hg_res2) hg_res2[2]=a16;
+  if (hg_res2) hg_res2[3]=a10;
+  if (hg_res2) hg_res2[4]=a10;
+  if (hg_res2) hg_res2[5]=a10;
   a16=(a10<=a07);
   a00=(a16?a11:0);
   a16=(!a16);
@@ -1739,41 +1757,41 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a19=(a07*a18);
   a19=(a19*a02);
   a19=(-a19);
-  if (res[3]!=0) res[3][0]=a19;
+  if (hg_res3) hg_res3[0]=a19;
   a19=(a09*a18);
   a19=(a19*a02);
   a20=(a20-a19);
-  if (res[3]!=0) res[3][1]=a20;
+  if (hg_res3) hg_res3[1]=a20;
   a20=(a15*a00);
   a20=(a20*a13);
-  if (res[3]!=0) res[3][2]=a20;
+  if (hg_res3) hg_res3[2]=a20;
   a18=(a18*a02);
   a01=(a01-a18);
-  if (res[3]!=0) res[3][3]=a01;
+  if (hg_res3) hg_res3[3]=a01;
   a01=(a00*a13);
-  if (res[3]!=0) res[3][4]=a01;
-  if (res[3]!=0) res[3][5]=a10;
+  if (hg_res3) hg_res3[4]=a01;
+  if (hg_res3) hg_res3[5]=a10;
   a18=(a03*a13);
   a20=(a09*a18);
   a20=(a01-a20);
   a19=(a07*a20);
   a19=(a19*a02);
   a19=(-a19);
-  if (res[3]!=0) res[3][6]=a19;
+  if (hg_res3) hg_res3[6]=a19;
   a19=(a09*a20);
   a19=(a19*a02);
   a18=(a18+a19);
   a18=(-a18);
-  if (res[3]!=0) res[3][7]=a18;
+  if (hg_res3) hg_res3[7]=a18;
   a18=(a15*a13);
   a19=(-a18);
-  if (res[3]!=0) res[3][8]=a19;
+  if (hg_res3) hg_res3[8]=a19;
   a20=(a20*a02);
   a01=(a01-a20);
-  if (res[3]!=0) res[3][9]=a01;
+  if (hg_res3) hg_res3[9]=a01;
   a01=(a11-a13);
-  if (res[3]!=0) res[3][10]=a01;
-  if (res[3]!=0) res[3][11]=a10;
+  if (hg_res3) hg_res3[10]=a01;
+  if (hg_res3) hg_res3[11]=a10;
   a03=(a03*a15);
   a03=(a03*a13);
   a01=(a09*a03);
@@ -1783,20 +1801,20 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=(a07*a01);
   a07=(a07*a02);
   a07=(-a07);
-  if (res[3]!=0) res[3][12]=a07;
+  if (hg_res3) hg_res3[12]=a07;
   a09=(a09*a01);
   a09=(a09*a02);
   a03=(a03-a09);
-  if (res[3]!=0) res[3][13]=a03;
+  if (hg_res3) hg_res3[13]=a03;
   a13=(a05*a13);
   a08=(a08+a13);
-  if (res[3]!=0) res[3][14]=a08;
+  if (hg_res3) hg_res3[14]=a08;
   a01=(a01*a02);
   a00=(a00+a01);
   a00=(-a00);
-  if (res[3]!=0) res[3][15]=a00;
-  if (res[3]!=0) res[3][16]=a18;
-  if (res[3]!=0) res[3][17]=a10;
+  if (hg_res3) hg_res3[15]=a00;
+  if (hg_res3) hg_res3[16]=a18;
+  if (hg_res3) hg_res3[17]=a10;
   a04=casadi_fmin(a16,a04);
   a04=casadi_fmin(a04,a11);
   a17=casadi_fmax(a17,a16);
@@ -1808,7 +1826,7 @@ static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=casadi_fmax(a17,a12);
   a17=casadi_fmax(a17,a11);
   a04=(a04/a17);
-  if (res[4]!=0) res[4][0]=a04;
+  if (hg_res4) hg_res4[0]=a04;
   return 0;
 }
 
@@ -1896,6 +1914,16 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_surface_work_bytes(casadi_int *sz_ar
 
 /* ur5_sphere_numeric_surface_dynamics:(q[6],q_dot[6],u[3],u_dot[3],tau[6])->(H[6x3],N_cal[6],u_ddot[3],lambda[3],pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1916,10 +1944,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a192, a193, a194, a195, a196, a197, a198, a199, a200, a201, a202, a203;
   casadi_real a204, a205, a206, a207, a208, a209;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -1937,7 +1965,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a015=(a002*a014);
-  a016=arg[0]? arg[0][2] : 0;
+  a016=hg_arg0[2];
   a017=sin(a016);
   a018=(a015*a017);
   a016=cos(a016);
@@ -1952,7 +1980,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a023=(a015*a016);
   a024=(a008*a017);
   a023=(a023-a024);
-  a024=arg[0]? arg[0][3] : 0;
+  a024=hg_arg0[3];
   a025=sin(a024);
   a026=(a003*a025);
   a024=cos(a024);
@@ -1969,7 +1997,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a024+a026);
   a033=(a018*a026);
   a032=(a032-a033);
-  a033=arg[0]? arg[0][4] : 0;
+  a033=hg_arg0[4];
   a034=sin(a033);
   a035=(a032*a034);
   a033=cos(a033);
@@ -1978,10 +2006,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a036=(a031*a035);
   a036=(a030-a036);
   a037=-1.4999999999999999e-01;
-  a038=arg[2]? arg[2][0] : 0;
+  a038=hg_arg2[0];
   a039=sin(a038);
   a040=(a037*a039);
-  a041=arg[2]? arg[2][1] : 0;
+  a041=hg_arg2[1];
   a042=cos(a041);
   a043=(a040*a042);
   a044=8.9159000000000002e-02;
@@ -2113,7 +2141,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a088=(a068*a033);
   a089=(a002*a034);
   a088=(a088+a089);
-  a089=arg[0]? arg[0][5] : 0;
+  a089=hg_arg0[5];
   a090=cos(a089);
   a091=(a088*a090);
   a089=sin(a089);
@@ -2511,7 +2539,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a066*a083);
   a149=(a149-a154);
   a149=(a149-a148);
-  if (res[0]!=0) res[0][0]=a149;
+  if (hg_res0) hg_res0[0]=a149;
   a149=(a055*a083);
   a154=(a054*a084);
   a149=(a149+a154);
@@ -2523,7 +2551,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a155);
   a156=(a137*a148);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][1]=a149;
+  if (hg_res0) hg_res0[1]=a149;
   a149=(a071*a083);
   a157=(a070*a084);
   a149=(a149+a157);
@@ -2532,7 +2560,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a154);
   a149=(a149+a155);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][2]=a149;
+  if (hg_res0) hg_res0[2]=a149;
   a149=(a072*a083);
   a157=(a047*a084);
   a149=(a149+a157);
@@ -2541,7 +2569,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a154);
   a149=(a149+a155);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][3]=a149;
+  if (hg_res0) hg_res0[3]=a149;
   a149=(a074*a083);
   a156=(a073*a084);
   a149=(a149+a156);
@@ -2553,7 +2581,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a149=(a149+a156);
   a156=(a140*a148);
   a149=(a149-a156);
-  if (res[0]!=0) res[0][4]=a149;
+  if (hg_res0) hg_res0[4]=a149;
   a083=(a076*a083);
   a084=(a075*a084);
   a083=(a083+a084);
@@ -2565,7 +2593,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a083=(a083+a153);
   a148=(a141*a148);
   a083=(a083-a148);
-  if (res[0]!=0) res[0][5]=a083;
+  if (hg_res0) hg_res0[5]=a083;
   a041=sin(a041);
   a083=(a037*a041);
   a148=(a083*a038);
@@ -2645,7 +2673,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a158=(a066*a112);
   a157=(a157-a158);
   a157=(a157-a154);
-  if (res[0]!=0) res[0][6]=a157;
+  if (hg_res0) hg_res0[6]=a157;
   a157=(a055*a112);
   a158=(a054*a124);
   a157=(a157+a158);
@@ -2657,7 +2685,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157+a159);
   a160=(a137*a154);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][7]=a157;
+  if (hg_res0) hg_res0[7]=a157;
   a157=(a071*a112);
   a161=(a070*a124);
   a157=(a157+a161);
@@ -2666,7 +2694,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a158);
   a157=(a157+a159);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][8]=a157;
+  if (hg_res0) hg_res0[8]=a157;
   a157=(a072*a112);
   a161=(a047*a124);
   a157=(a157+a161);
@@ -2675,7 +2703,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a158);
   a157=(a157+a159);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][9]=a157;
+  if (hg_res0) hg_res0[9]=a157;
   a157=(a074*a112);
   a160=(a073*a124);
   a157=(a157+a160);
@@ -2687,7 +2715,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157+a160);
   a160=(a140*a154);
   a157=(a157-a160);
-  if (res[0]!=0) res[0][10]=a157;
+  if (hg_res0) hg_res0[10]=a157;
   a112=(a076*a112);
   a124=(a075*a124);
   a112=(a112+a124);
@@ -2699,7 +2727,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112+a156);
   a154=(a141*a154);
   a112=(a112-a154);
-  if (res[0]!=0) res[0][11]=a112;
+  if (hg_res0) hg_res0[11]=a112;
   a112=(1./a152);
   a112=(a112/a152);
   a154=(a142*a112);
@@ -2736,7 +2764,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a036*a156);
   a157=(a157-a160);
   a157=(a157+a112);
-  if (res[0]!=0) res[0][12]=a157;
+  if (hg_res0) hg_res0[12]=a157;
   a157=(a115*a155);
   a160=(a055*a154);
   a159=(a054*a156);
@@ -2748,7 +2776,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a159);
   a158=(a137*a112);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][13]=a157;
+  if (hg_res0) hg_res0[13]=a157;
   a157=(a117*a155);
   a161=(a071*a154);
   a162=(a070*a156);
@@ -2757,7 +2785,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a160);
   a157=(a157-a159);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][14]=a157;
+  if (hg_res0) hg_res0[14]=a157;
   a157=(a118*a155);
   a161=(a072*a154);
   a162=(a047*a156);
@@ -2766,7 +2794,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a157=(a157-a160);
   a157=(a157-a159);
   a157=(a157+a158);
-  if (res[0]!=0) res[0][15]=a157;
+  if (hg_res0) hg_res0[15]=a157;
   a157=(a140*a112);
   a158=(a074*a154);
   a159=(a073*a156);
@@ -2778,7 +2806,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a159=(a131*a124);
   a158=(a158+a159);
   a157=(a157-a158);
-  if (res[0]!=0) res[0][16]=a157;
+  if (hg_res0) hg_res0[16]=a157;
   a155=(a116*a155);
   a154=(a076*a154);
   a156=(a075*a156);
@@ -2790,7 +2818,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=(a155-a124);
   a112=(a141*a112);
   a155=(a155+a112);
-  if (res[0]!=0) res[0][17]=a155;
+  if (hg_res0) hg_res0[17]=a155;
   a155=6.6600000000000001e-03;
   a112=1.5107400000000000e-02;
   a124=4.0949999999999997e-03;
@@ -2942,11 +2970,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a176=-2.4534188239275001e-01;
   a175=(a175-a176);
   a155=(a155+a175);
-  a175=arg[3]? arg[3][0] : 0;
+  a175=hg_arg3[0];
   a176=(a038*a175);
   a176=(a037*a176);
   a171=(a042*a176);
-  a168=arg[3]? arg[3][1] : 0;
+  a168=hg_arg3[1];
   a174=(a041*a168);
   a186=(a040*a174);
   a171=(a171-a186);
@@ -2959,8 +2987,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=(a038-a083);
   a038=(a168*a038);
   a171=(a171+a038);
-  a038=arg[1]? arg[1][0] : 0;
-  a083=arg[1]? arg[1][1] : 0;
+  a038=hg_arg1[0];
+  a083=hg_arg1[1];
   a004=(a004*a083);
   a037=(a003*a004);
   a005=(a005*a083);
@@ -2975,7 +3003,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a189=(a189-a191);
   a191=(a011*a190);
   a189=(a189-a191);
-  a192=arg[1]? arg[1][2] : 0;
+  a192=hg_arg1[2];
   a193=(a016*a192);
   a194=(a015*a193);
   a195=(a014*a188);
@@ -2994,7 +3022,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a004=(a189+a004);
   a197=(a020*a190);
   a197=(a004-a197);
-  a198=arg[1]? arg[1][3] : 0;
+  a198=hg_arg1[3];
   a024=(a024*a198);
   a199=(a003*a024);
   a025=(a025*a198);
@@ -3017,7 +3045,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a200=(a200+a187);
   a187=(a022*a200);
   a187=(a197+a187);
-  a024=arg[1]? arg[1][4] : 0;
+  a024=hg_arg1[4];
   a008=(a033*a024);
   a015=(a032*a008);
   a195=(a029*a195);
@@ -3102,7 +3130,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a201=(a201-a049);
   a201=(a024*a201);
   a023=(a023+a201);
-  a201=arg[1]? arg[1][5] : 0;
+  a201=hg_arg1[5];
   a049=(a030*a204);
   a187=(a194-a187);
   a046=(a052*a187);
@@ -4187,7 +4215,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a014);
   a100=(a100-a011);
   a079=(a079+a100);
-  if (res[1]!=0) res[1][0]=a079;
+  if (hg_res1) hg_res1[0]=a079;
   a100=(a133*a087);
   a165=(a034*a165);
   a165=(a165*a034);
@@ -4255,7 +4283,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a181+a000);
   a110=(a110+a000);
   a100=(a100+a110);
-  if (res[1]!=0) res[1][1]=a100;
+  if (hg_res1) hg_res1[1]=a100;
   a110=(a142*a087);
   a000=(a179*a119);
   a110=(a110+a000);
@@ -4266,7 +4294,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a110+a169);
   a110=(a110+a161);
   a110=(a110+a181);
-  if (res[1]!=0) res[1][2]=a110;
+  if (hg_res1) hg_res1[2]=a110;
   a181=(a184*a087);
   a000=(a159*a119);
   a181=(a181+a000);
@@ -4277,7 +4305,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=(a181+a169);
   a181=(a181+a161);
   a181=(a181+a094);
-  if (res[1]!=0) res[1][3]=a181;
+  if (hg_res1) hg_res1[3]=a181;
   a094=(a167*a087);
   a161=(a164*a119);
   a094=(a094+a161);
@@ -4288,7 +4316,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a166=(a157*a166);
   a094=(a094+a166);
   a094=(a094+a193);
-  if (res[1]!=0) res[1][4]=a094;
+  if (hg_res1) hg_res1[4]=a094;
   a087=(a185*a087);
   a119=(a156*a119);
   a087=(a087+a119);
@@ -4299,13 +4327,13 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a041=(a154*a041);
   a087=(a087+a041);
   a087=(a087+a039);
-  if (res[1]!=0) res[1][5]=a087;
-  a039=arg[4]? arg[4][1] : 0;
+  if (hg_res1) hg_res1[5]=a087;
+  a039=hg_arg4[1];
   a039=(a039-a100);
   a100=casadi_fmax(a155,a078);
   a100=sqrt(a100);
   a133=(a133/a100);
-  a041=arg[4]? arg[4][0] : 0;
+  a041=hg_arg4[0];
   a041=(a041-a079);
   a041=(a041/a100);
   a079=(a133*a041);
@@ -4319,7 +4347,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a183=(a142*a133);
   a179=(a179-a183);
   a179=(a179/a163);
-  a183=arg[4]? arg[4][2] : 0;
+  a183=hg_arg4[2];
   a183=(a183-a110);
   a110=(a142*a041);
   a119=(a179*a039);
@@ -4341,7 +4369,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a193=(a193+a166);
   a162=(a162-a193);
   a162=(a162/a119);
-  a193=arg[4]? arg[4][3] : 0;
+  a193=hg_arg4[3];
   a193=(a193-a181);
   a181=(a184*a041);
   a166=(a159*a039);
@@ -4374,7 +4402,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a161=(a161+a027);
   a164=(a164-a161);
   a164=(a164/a166);
-  a161=arg[4]? arg[4][4] : 0;
+  a161=hg_arg4[4];
   a161=(a161-a094);
   a094=(a167*a041);
   a027=(a169*a039);
@@ -4419,7 +4447,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a156*a164);
   a013=(a013+a033);
   a013=(a013/a027);
-  a033=arg[4]? arg[4][5] : 0;
+  a033=hg_arg4[5];
   a033=(a033-a087);
   a087=(a185*a041);
   a019=(a175*a039);
@@ -5313,8 +5341,8 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a082=(a082*a152);
   a021=(a021-a082);
   a021=(a021/a116);
-  if (res[2]!=0) res[2][0]=a021;
-  if (res[2]!=0) res[2][1]=a152;
+  if (hg_res2) hg_res2[0]=a021;
+  if (hg_res2) hg_res2[1]=a152;
   a039=(a137*a039);
   a041=(a041+a039);
   a183=(a137*a183);
@@ -5442,10 +5470,10 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044*a012);
   a020=(a020+a044);
   a041=(a041-a020);
-  if (res[2]!=0) res[2][2]=a041;
-  if (res[3]!=0) res[3][0]=a075;
-  if (res[3]!=0) res[3][1]=a146;
-  if (res[3]!=0) res[3][2]=a012;
+  if (hg_res2) hg_res2[2]=a041;
+  if (hg_res3) hg_res3[0]=a075;
+  if (hg_res3) hg_res3[1]=a146;
+  if (hg_res3) hg_res3[2]=a012;
   a012=casadi_fabs(a077);
   a085=casadi_fabs(a085);
   a012=casadi_fmax(a012,a085);
@@ -5527,7 +5555,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=casadi_fmin(a123,a118);
   a155=casadi_fmin(a155,a123);
   a077=casadi_fmin(a077,a155);
-  if (res[4]!=0) res[4][0]=a077;
+  if (hg_res4) hg_res4[0]=a077;
   return 0;
 }
 
@@ -5621,6 +5649,29 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_surface_dynamics_work_bytes(casadi_i
 
 /* ur5_sphere_numeric_cole_control:(q[6],q_dot[6],u_d[3],u_dot_d[3],u_ddot_d[3],lambda_d[3],f_meas[6],z[3],k_p,k_v,k_f,dt)->(tau[6],tau_unsaturated[6],tau_safe[6],u[3],u_dot[3],lambda[3],e_r[3],e_f[3],z_next[3],residual,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
+  casadi_real* hg_res10 = res[10];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5644,23 +5695,23 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -5676,7 +5727,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a023=(a001*a009);
   a024=(a010+a023);
-  a025=arg[0]? arg[0][4] : 0;
+  a025=hg_arg0[4];
   a026=cos(a025);
   a027=(a018*a015);
   a028=(a027*a014);
@@ -5819,7 +5870,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a040=-2.4534188239275001e-01;
   a039=(a039-a040);
   a000=(a000+a039);
-  a039=arg[0]? arg[0][0] : 0;
+  a039=hg_arg0[0];
   a040=cos(a039);
   a042=(a042+a003);
   a035=(a040*a042);
@@ -6389,24 +6440,24 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a186=(a104*a123);
   a181=(a181-a186);
   a181=(a181-a180);
-  a186=arg[4]? arg[4][0] : 0;
-  a187=arg[9]? arg[9][0] : 0;
-  a188=arg[3]? arg[3][0] : 0;
-  a189=arg[1]? arg[1][1] : 0;
+  a186=hg_arg4[0];
+  a187=hg_arg9[0];
+  a188=hg_arg3[0];
+  a189=hg_arg1[1];
   a190=(a093*a189);
-  a191=arg[1]? arg[1][0] : 0;
+  a191=hg_arg1[0];
   a192=(a104*a191);
   a190=(a190-a192);
-  a192=arg[1]? arg[1][2] : 0;
+  a192=hg_arg1[2];
   a193=(a109*a192);
   a190=(a190+a193);
-  a193=arg[1]? arg[1][3] : 0;
+  a193=hg_arg1[3];
   a194=(a111*a193);
   a190=(a190+a194);
-  a194=arg[1]? arg[1][4] : 0;
+  a194=hg_arg1[4];
   a195=(a113*a194);
   a190=(a190+a195);
-  a195=arg[1]? arg[1][5] : 0;
+  a195=hg_arg1[5];
   a196=(a115*a195);
   a190=(a190+a196);
   a196=(a122*a190);
@@ -6492,8 +6543,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=(a188-a196);
   a188=(a187*a188);
   a186=(a186+a188);
-  a188=arg[8]? arg[8][0] : 0;
-  a200=arg[2]? arg[2][0] : 0;
+  a188=hg_arg8[0];
+  a200=hg_arg2[0];
   a200=(a200-a078);
   a202=sin(a200);
   a200=cos(a200);
@@ -6575,12 +6626,12 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a214=(a104*a200);
   a213=(a213-a214);
   a213=(a213-a212);
-  a214=arg[4]? arg[4][1] : 0;
-  a215=arg[3]? arg[3][1] : 0;
+  a214=hg_arg4[1];
+  a215=hg_arg3[1];
   a215=(a215-a190);
   a215=(a187*a215);
   a214=(a214+a215);
-  a215=arg[2]? arg[2][1] : 0;
+  a215=hg_arg2[1];
   a215=(a215-a084);
   a216=sin(a215);
   a215=cos(a215);
@@ -6625,8 +6676,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a222=(a068*a217);
   a221=(a221-a222);
   a221=(a221+a213);
-  a222=arg[4]? arg[4][2] : 0;
-  a223=arg[3]? arg[3][2] : 0;
+  a222=hg_arg4[2];
+  a223=hg_arg3[2];
   a224=(a169*a189);
   a224=(a191+a224);
   a225=(a169*a192);
@@ -6640,7 +6691,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a223=(a223-a224);
   a187=(a187*a223);
   a222=(a222+a187);
-  a187=arg[2]? arg[2][2] : 0;
+  a187=hg_arg2[2];
   a223=1.5715930000000000e+00;
   a132=(a132-a223);
   a187=(a187-a132);
@@ -8122,33 +8173,33 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a199);
   a071=(a143*a066);
   a071=(a071*a172);
-  a067=arg[5]? arg[5][0] : 0;
-  a178=arg[10]? arg[10][0] : 0;
-  a138=arg[7]? arg[7][0] : 0;
-  a082=arg[11]? arg[11][0] : 0;
+  a067=hg_arg5[0];
+  a178=hg_arg10[0];
+  a138=hg_arg7[0];
+  a082=hg_arg11[0];
   a075=(a086*a066);
   a075=(a075*a172);
   a171=(a171-a075);
-  a075=arg[6]? arg[6][1] : 0;
+  a075=hg_arg6[1];
   a001=(a171*a075);
-  a161=arg[6]? arg[6][0] : 0;
+  a161=hg_arg6[0];
   a094=(a071*a161);
   a001=(a001-a094);
   a094=(a197*a201);
   a094=(a094*a174);
-  a217=arg[6]? arg[6][2] : 0;
+  a217=hg_arg6[2];
   a129=(a094*a217);
   a001=(a001+a129);
   a066=(a066*a172);
   a199=(a199-a066);
   a066=(a085*a136);
-  a129=arg[6]? arg[6][3] : 0;
+  a129=hg_arg6[3];
   a066=(a066*a129);
   a130=(a085*a133);
-  a214=arg[6]? arg[6][4] : 0;
+  a214=hg_arg6[4];
   a130=(a130*a214);
   a066=(a066+a130);
-  a130=arg[6]? arg[6][5] : 0;
+  a130=hg_arg6[5];
   a130=(a165*a130);
   a066=(a066-a130);
   a130=(a199*a066);
@@ -8298,8 +8349,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a178*a138);
   a067=(a067+a145);
   a071=(a071*a067);
-  a145=arg[5]? arg[5][1] : 0;
-  a077=arg[7]? arg[7][1] : 0;
+  a145=hg_arg5[1];
+  a077=hg_arg7[1];
   a057=(a145-a101);
   a197=(a082*a057);
   a077=(a077+a197);
@@ -8307,8 +8358,8 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a145=(a145+a197);
   a150=(a150*a145);
   a071=(a071+a150);
-  a150=arg[5]? arg[5][2] : 0;
-  a197=arg[7]? arg[7][2] : 0;
+  a150=hg_arg5[2];
+  a197=hg_arg7[2];
   a066=(a150-a075);
   a082=(a082*a066);
   a197=(a197+a082);
@@ -8325,7 +8376,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a204=(a068*a171);
   a143=(a143+a204);
   a221=(a221+a143);
-  if (res[0]!=0) res[0][0]=a221;
+  if (hg_res0) hg_res0[0]=a221;
   a143=(a225*a181);
   a029=(a025*a029);
   a029=(a029*a025);
@@ -8430,7 +8481,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a160=(a160*a130);
   a092=(a092+a160);
   a143=(a143+a092);
-  if (res[0]!=0) res[0][1]=a143;
+  if (hg_res0) hg_res0[1]=a143;
   a092=(a187*a181);
   a179=(a045*a227);
   a092=(a092+a179);
@@ -8459,7 +8510,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a108=(a108+a135);
   a108=(a108+a160);
   a092=(a092+a108);
-  if (res[0]!=0) res[0][2]=a092;
+  if (hg_res0) hg_res0[2]=a092;
   a108=(a050*a181);
   a148=(a019*a227);
   a108=(a108+a148);
@@ -8488,7 +8539,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a110=(a110+a135);
   a110=(a110+a160);
   a108=(a108+a110);
-  if (res[0]!=0) res[0][3]=a108;
+  if (hg_res0) hg_res0[3]=a108;
   a110=(a031*a181);
   a160=(a028*a227);
   a110=(a110+a160);
@@ -8519,7 +8570,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a162*a130);
   a112=(a112+a162);
   a110=(a110+a112);
-  if (res[0]!=0) res[0][4]=a110;
+  if (hg_res0) hg_res0[4]=a110;
   a181=(a235*a181);
   a227=(a016*a227);
   a181=(a181+a227);
@@ -8550,13 +8601,13 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a163=(a163*a130);
   a114=(a114+a163);
   a181=(a181+a114);
-  if (res[0]!=0) res[0][5]=a181;
-  if (res[1]!=0) res[1][0]=a221;
-  if (res[1]!=0) res[1][1]=a143;
-  if (res[1]!=0) res[1][2]=a092;
-  if (res[1]!=0) res[1][3]=a108;
-  if (res[1]!=0) res[1][4]=a110;
-  if (res[1]!=0) res[1][5]=a181;
+  if (hg_res0) hg_res0[5]=a181;
+  if (hg_res1) hg_res1[0]=a221;
+  if (hg_res1) hg_res1[1]=a143;
+  if (hg_res1) hg_res1[2]=a092;
+  if (hg_res1) hg_res1[3]=a108;
+  if (hg_res1) hg_res1[4]=a110;
+  if (hg_res1) hg_res1[5]=a181;
   a181=(a007*a168);
   a110=(a006*a209);
   a181=(a181-a110);
@@ -8662,7 +8713,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a053=(a053*a191);
   a014=(a014+a053);
   a014=(-a014);
-  if (res[2]!=0) res[2][0]=a014;
+  if (hg_res2) hg_res2[0]=a014;
   a026=(a026*a061);
   a025=(a025*a044);
   a026=(a026-a025);
@@ -8678,41 +8729,41 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a007=7.9317791664200868e+01;
   a007=(a007*a189);
   a020=(a020-a007);
-  if (res[2]!=0) res[2][1]=a020;
+  if (hg_res2) hg_res2[1]=a020;
   a020=1.6736345220999361e+01;
   a020=(a020*a192);
   a055=(a055-a020);
-  if (res[2]!=0) res[2][2]=a055;
+  if (hg_res2) hg_res2[2]=a055;
   a055=4.8233061875030003e+00;
   a055=(a055*a193);
   a026=(a026-a055);
-  if (res[2]!=0) res[2][3]=a026;
+  if (hg_res2) hg_res2[3]=a026;
   a026=5.0648400000000002e+00;
   a026=(a026*a194);
   a026=(-a026);
-  if (res[2]!=0) res[2][4]=a026;
+  if (hg_res2) hg_res2[4]=a026;
   a026=3.4272946290799999e-01;
   a026=(a026*a195);
   a026=(-a026);
-  if (res[2]!=0) res[2][5]=a026;
-  if (res[3]!=0) res[3][0]=a078;
-  if (res[3]!=0) res[3][1]=a084;
-  if (res[3]!=0) res[3][2]=a132;
-  if (res[4]!=0) res[4][0]=a196;
-  if (res[4]!=0) res[4][1]=a190;
-  if (res[4]!=0) res[4][2]=a224;
-  if (res[5]!=0) res[5][0]=a001;
-  if (res[5]!=0) res[5][1]=a101;
-  if (res[5]!=0) res[5][2]=a075;
-  if (res[6]!=0) res[6][0]=a202;
-  if (res[6]!=0) res[6][1]=a216;
-  if (res[6]!=0) res[6][2]=a223;
-  if (res[7]!=0) res[7][0]=a129;
-  if (res[7]!=0) res[7][1]=a057;
-  if (res[7]!=0) res[7][2]=a066;
-  if (res[8]!=0) res[8][0]=a138;
-  if (res[8]!=0) res[8][1]=a077;
-  if (res[8]!=0) res[8][2]=a197;
+  if (hg_res2) hg_res2[5]=a026;
+  if (hg_res3) hg_res3[0]=a078;
+  if (hg_res3) hg_res3[1]=a084;
+  if (hg_res3) hg_res3[2]=a132;
+  if (hg_res4) hg_res4[0]=a196;
+  if (hg_res4) hg_res4[1]=a190;
+  if (hg_res4) hg_res4[2]=a224;
+  if (hg_res5) hg_res5[0]=a001;
+  if (hg_res5) hg_res5[1]=a101;
+  if (hg_res5) hg_res5[2]=a075;
+  if (hg_res6) hg_res6[0]=a202;
+  if (hg_res6) hg_res6[1]=a216;
+  if (hg_res6) hg_res6[2]=a223;
+  if (hg_res7) hg_res7[0]=a129;
+  if (hg_res7) hg_res7[1]=a057;
+  if (hg_res7) hg_res7[2]=a066;
+  if (hg_res8) hg_res8[0]=a138;
+  if (hg_res8) hg_res8[1]=a077;
+  if (hg_res8) hg_res8[2]=a197;
   a079=(a119*a079);
   a079=(a079*a085);
   a197=6.1103300000000005e-01;
@@ -8731,7 +8782,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a090=casadi_sq(a090);
   a068=(a068+a090);
   a068=sqrt(a068);
-  if (res[9]!=0) res[9][0]=a068;
+  if (hg_res9) hg_res9[0]=a068;
   a068=casadi_fabs(a116);
   a125=casadi_fabs(a125);
   a068=casadi_fmax(a068,a125);
@@ -8790,7 +8841,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=(a003/a198);
   a133=casadi_fmin(a133,a003);
   a116=casadi_fmin(a116,a133);
-  if (res[10]!=0) res[10][0]=a116;
+  if (hg_res10) hg_res10[0]=a116;
   return 0;
 }
 
@@ -8910,19 +8961,22 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_cole_control_work_bytes(casadi_int *
 
 /* ur5_sphere_numeric_cole_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -8947,11 +9001,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -9055,11 +9109,11 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -9074,30 +9128,30 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -9182,6 +9236,9 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_cole_control_safe_work_bytes(casadi_
 
 #include "ur5_sphere_numeric.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -9228,22 +9285,67 @@ CASADI_SYMBOL_EXPORT int ur5_sphere_numeric_cole_control_safe_work_bytes(casadi_
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_sphere_numeric_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_sphere_numeric_bits;
+#else
+typedef uint64_t ur5_sphere_numeric_bits;
+#endif
+typedef char ur5_sphere_numeric_bits_match[sizeof(ur5_sphere_numeric_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_sphere_numeric_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_SPHERE_NUMERIC_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_sphere_numeric_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPHERE_NUMERIC_TINY_INPUT;
-  return any;
+/* One entry of ur5_sphere_numeric_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_sphere_numeric_scan1(const unsigned char* b, ur5_sphere_numeric_bits* hi, ur5_sphere_numeric_bits* lo) {
+  ur5_sphere_numeric_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_sphere_numeric_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_sphere_numeric_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_sphere_numeric_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_SPHERE_NUMERIC_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_SPHERE_NUMERIC_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_sphere_numeric_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_SPHERE_NUMERIC_TINY_INPUT;
+  ur5_sphere_numeric_bits m_inf, m_tiny, hi = 0, lo = (ur5_sphere_numeric_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_sphere_numeric_bits)(m_inf << 1);
+  m_tiny = (ur5_sphere_numeric_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_sphere_numeric_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_numeric_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_numeric_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_sphere_numeric_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_sphere_numeric_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_sphere_numeric_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_SPHERE_NUMERIC_TINY_INPUT in magnitude set to 0. */
@@ -9331,11 +9433,17 @@ static void ur5_sphere_numeric_dynamics_zero(ur5_sphere_numeric_dynamics_out* ou
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_dynamics_in_dense[sizeof(ur5_sphere_numeric_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_dynamics_out_dense[sizeof(ur5_sphere_numeric_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_dynamics_eval(const ur5_sphere_numeric_dynamics_in* in, ur5_sphere_numeric_dynamics_out* out, ur5_sphere_numeric_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->q, 6) || !ur5_sphere_numeric_finite(in->q_dot, 6)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_numeric_tiny(in->q, 6) || ur5_sphere_numeric_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.q, 6);
     ur5_sphere_numeric_flush(work->flushed.q_dot, 6);
@@ -9350,7 +9458,7 @@ int ur5_sphere_numeric_dynamics_eval(const ur5_sphere_numeric_dynamics_in* in, u
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_sphere_numeric_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED; }
-  if (!ur5_sphere_numeric_finite(out->M, 36) || !ur5_sphere_numeric_finite(out->h, 6) || !ur5_sphere_numeric_finite(out->g, 6) || !ur5_sphere_numeric_finite(out->oMf, 16) || !ur5_sphere_numeric_finite(out->J, 36) || !ur5_sphere_numeric_finite(out->J_dot_q_dot, 6)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_numeric_finite(out, 106)) { ur5_sphere_numeric_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_SPHERE_NUMERIC_STATUS_OK;
 }
 
@@ -9391,12 +9499,18 @@ static void ur5_sphere_numeric_surface_zero(ur5_sphere_numeric_surface_out* out)
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_surface_in_dense[sizeof(ur5_sphere_numeric_surface_in) == 6 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_surface_out_dense[sizeof(ur5_sphere_numeric_surface_out) == 49 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_surface_eval(const ur5_sphere_numeric_surface_in* in, ur5_sphere_numeric_surface_out* out, ur5_sphere_numeric_surface_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_NUMERIC_STATUS_OK;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->u, 3) || !ur5_sphere_numeric_finite(in->u_dot, 3)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_numeric_tiny(in->u, 3) || ur5_sphere_numeric_tiny(in->u_dot, 3)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 6);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.u, 3);
     ur5_sphere_numeric_flush(work->flushed.u_dot, 3);
@@ -9411,7 +9525,7 @@ int ur5_sphere_numeric_surface_eval(const ur5_sphere_numeric_surface_in* in, ur5
   work->res[4] = out->pivot_ratio;
   if (ur5_sphere_numeric_surface(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_numeric_finite(out->phi, 6) || !ur5_sphere_numeric_finite(out->J_r, 18) || !ur5_sphere_numeric_finite(out->J_r_dot_u_dot, 6) || !ur5_sphere_numeric_finite(out->B, 18) || !ur5_sphere_numeric_finite(out->pivot_ratio, 1)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_numeric_finite(out, 49)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   return status;
@@ -9454,12 +9568,18 @@ static void ur5_sphere_numeric_surface_dynamics_zero(ur5_sphere_numeric_surface_
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_surface_dynamics_in_dense[sizeof(ur5_sphere_numeric_surface_dynamics_in) == 24 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_surface_dynamics_out_dense[sizeof(ur5_sphere_numeric_surface_dynamics_out) == 31 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_surface_dynamics_eval(const ur5_sphere_numeric_surface_dynamics_in* in, ur5_sphere_numeric_surface_dynamics_out* out, ur5_sphere_numeric_surface_dynamics_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_NUMERIC_STATUS_OK;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->q, 6) || !ur5_sphere_numeric_finite(in->q_dot, 6) || !ur5_sphere_numeric_finite(in->u, 3) || !ur5_sphere_numeric_finite(in->u_dot, 3) || !ur5_sphere_numeric_finite(in->tau, 6)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
-  if (ur5_sphere_numeric_tiny(in->q, 6) || ur5_sphere_numeric_tiny(in->q_dot, 6) || ur5_sphere_numeric_tiny(in->u, 3) || ur5_sphere_numeric_tiny(in->u_dot, 3) || ur5_sphere_numeric_tiny(in->tau, 6)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 24);  /* every input, one pass */
+  if (scan < 0) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.q, 6);
     ur5_sphere_numeric_flush(work->flushed.q_dot, 6);
@@ -9480,7 +9600,7 @@ int ur5_sphere_numeric_surface_dynamics_eval(const ur5_sphere_numeric_surface_dy
   work->res[4] = out->pivot_ratio;
   if (ur5_sphere_numeric_surface_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_numeric_finite(out->H, 18) || !ur5_sphere_numeric_finite(out->N_cal, 6) || !ur5_sphere_numeric_finite(out->u_ddot, 3) || !ur5_sphere_numeric_finite(out->lambda, 3) || !ur5_sphere_numeric_finite(out->pivot_ratio, 1)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_sphere_numeric_finite(out, 31)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   return status;
@@ -9558,12 +9678,18 @@ static int ur5_sphere_numeric_cole_control_refuse(const ur5_sphere_numeric_cole_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_sphere_numeric_cole_control_in_dense[sizeof(ur5_sphere_numeric_cole_control_in) == 37 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_sphere_numeric_cole_control_out_dense[sizeof(ur5_sphere_numeric_cole_control_out) == 38 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_in* in, ur5_sphere_numeric_cole_control_out* out, ur5_sphere_numeric_cole_control_workspace* work) {
+  int scan;
   int status = UR5_SPHERE_NUMERIC_STATUS_OK;
   if (!out) return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_sphere_numeric_cole_control_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NULL_POINTER; }
-  if (!ur5_sphere_numeric_finite(in->q, 6) || !ur5_sphere_numeric_finite(in->q_dot, 6) || !ur5_sphere_numeric_finite(in->u_d, 3) || !ur5_sphere_numeric_finite(in->u_dot_d, 3) || !ur5_sphere_numeric_finite(in->u_ddot_d, 3) || !ur5_sphere_numeric_finite(in->lambda_d, 3) || !ur5_sphere_numeric_finite(in->f_meas, 6) || !ur5_sphere_numeric_finite(in->z, 3) || !ur5_sphere_numeric_finite(in->k_p, 1) || !ur5_sphere_numeric_finite(in->k_v, 1) || !ur5_sphere_numeric_finite(in->k_f, 1) || !ur5_sphere_numeric_finite(in->dt, 1)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT);
-  if (ur5_sphere_numeric_tiny(in->q, 6) || ur5_sphere_numeric_tiny(in->q_dot, 6) || ur5_sphere_numeric_tiny(in->u_d, 3) || ur5_sphere_numeric_tiny(in->u_dot_d, 3) || ur5_sphere_numeric_tiny(in->u_ddot_d, 3) || ur5_sphere_numeric_tiny(in->lambda_d, 3) || ur5_sphere_numeric_tiny(in->f_meas, 6) || ur5_sphere_numeric_tiny(in->z, 3) || ur5_sphere_numeric_tiny(in->k_p, 1) || ur5_sphere_numeric_tiny(in->k_v, 1) || ur5_sphere_numeric_tiny(in->k_f, 1) || ur5_sphere_numeric_tiny(in->dt, 1)) {  /* read as 0 */
+  scan = ur5_sphere_numeric_scan(in, 37);  /* every input, one pass */
+  if (scan < 0) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_sphere_numeric_flush(work->flushed.q, 6);
     ur5_sphere_numeric_flush(work->flushed.q_dot, 6);
@@ -9608,7 +9734,7 @@ int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_i
   work->res[10] = out->pivot_ratio;
   if (ur5_sphere_numeric_cole_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_sphere_numeric_finite(out->tau, 6) || !ur5_sphere_numeric_finite(out->tau_unsaturated, 6) || !ur5_sphere_numeric_finite(out->tau_safe, 6) || !ur5_sphere_numeric_finite(out->u, 3) || !ur5_sphere_numeric_finite(out->u_dot, 3) || !ur5_sphere_numeric_finite(out->lambda, 3) || !ur5_sphere_numeric_finite(out->e_r, 3) || !ur5_sphere_numeric_finite(out->e_f, 3) || !ur5_sphere_numeric_finite(out->z_next, 3) || !ur5_sphere_numeric_finite(out->residual, 1) || !ur5_sphere_numeric_finite(out->pivot_ratio, 1)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_sphere_numeric_finite(out, 38)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_NUMERIC_STATUS_OFF_MODEL) status = UR5_SPHERE_NUMERIC_STATUS_OFF_MODEL;

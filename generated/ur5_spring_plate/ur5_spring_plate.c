@@ -162,7 +162,18 @@ static const casadi_int casadi_s9[3] = {3, 3, 1};
 static const casadi_int casadi_s10[3] = {2, 2, 1};
 
 /* ur5_spring_plate_dynamics:(q[6],q_dot[6])->(M[6x6],h[6],g[6],oMf[4x4],J[6x6],J_dot_q_dot[6]) */
+/* What CasADi reads for an input passed as NULL (hoist_io_pointers). */
+static const casadi_real hybridgen_zeros[36] = {0};
+
 static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -178,23 +189,23 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a132, a133, a134, a135;
   a000=6.6600000000000001e-03;
   a001=4.8966386501092529e-12;
-  a002=arg[0]? arg[0][1] : 0;
+  a002=hg_arg0[1];
   a003=cos(a002);
   a004=(a001*a003);
   a002=sin(a002);
   a004=(a004-a002);
   a005=1.5107400000000000e-02;
-  a006=arg[0]? arg[0][2] : 0;
+  a006=hg_arg0[2];
   a007=cos(a006);
   a008=4.0949999999999997e-03;
-  a009=arg[0]? arg[0][3] : 0;
+  a009=hg_arg0[3];
   a010=cos(a009);
   a011=(a001*a010);
   a009=sin(a009);
   a011=(a011-a009);
   a012=2.1942000000000000e-01;
   a013=1.7136473145400000e-02;
-  a014=arg[0]? arg[0][5] : 0;
+  a014=hg_arg0[5];
   a015=sin(a014);
   a016=(a013*a015);
   a017=(a016*a015);
@@ -210,7 +221,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a011*a021);
   a009=(a001*a009);
   a023=(a010+a009);
-  a024=arg[0]? arg[0][4] : 0;
+  a024=hg_arg0[4];
   a025=cos(a024);
   a026=(a018*a015);
   a027=(a026*a014);
@@ -353,7 +364,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a038=-2.4534188239275001e-01;
   a037=(a037-a038);
   a000=(a000+a037);
-  if (res[0]!=0) res[0][0]=a000;
+  if (hg_res0) hg_res0[0]=a000;
   a019=(a019*a024);
   a000=1.6539803549999999e-03;
   a019=(a019-a000);
@@ -398,7 +409,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a050=(a050-a048);
   a050=(a049*a050);
   a038=(a038-a050);
-  if (res[0]!=0) res[0][1]=a038;
+  if (hg_res0) hg_res0[1]=a038;
   a050=(a034*a046);
   a037=(a037-a050);
   a037=(a004*a037);
@@ -412,7 +423,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046-a047);
   a046=(a049*a046);
   a037=(a037-a046);
-  if (res[0]!=0) res[0][2]=a037;
+  if (hg_res0) hg_res0[2]=a037;
   a046=(a007*a000);
   a046=(a046-a019);
   a019=(a007*a045);
@@ -436,7 +447,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a026=(a026-a045);
   a026=(a049*a026);
   a046=(a046-a026);
-  if (res[0]!=0) res[0][3]=a046;
+  if (hg_res0) hg_res0[3]=a046;
   a026=(a011*a017);
   a026=(a026-a030);
   a030=(a007*a026);
@@ -450,7 +461,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a026);
   a029=(a040*a029);
   a030=(a030-a029);
-  if (res[0]!=0) res[0][4]=a030;
+  if (hg_res0) hg_res0[4]=a030;
   a029=(a013*a024);
   a026=(a011*a029);
   a045=(a006*a026);
@@ -463,8 +474,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029-a026);
   a029=(a040*a029);
   a045=(a045-a029);
-  if (res[0]!=0) res[0][5]=a045;
-  if (res[0]!=0) res[0][6]=a038;
+  if (hg_res0) hg_res0[5]=a045;
+  if (hg_res0) hg_res0[6]=a038;
   a028=(a024*a028);
   a028=(a028*a024);
   a035=(a035*a025);
@@ -479,44 +490,44 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a021=-8.8522506249999988e-01;
   a032=(a032-a021);
   a032=(a031+a032);
-  if (res[0]!=0) res[0][7]=a032;
+  if (hg_res0) hg_res0[7]=a032;
   a042=(a016+a042);
-  if (res[0]!=0) res[0][8]=a042;
+  if (hg_res0) hg_res0[8]=a042;
   a022=(a028+a022);
   a019=(a020*a019);
   a019=(a022+a019);
-  if (res[0]!=0) res[0][9]=a019;
+  if (hg_res0) hg_res0[9]=a019;
   a027=(a024*a027);
-  if (res[0]!=0) res[0][10]=a027;
+  if (hg_res0) hg_res0[10]=a027;
   a032=(a013*a025);
-  if (res[0]!=0) res[0][11]=a032;
-  if (res[0]!=0) res[0][12]=a037;
-  if (res[0]!=0) res[0][13]=a042;
-  if (res[0]!=0) res[0][14]=a016;
-  if (res[0]!=0) res[0][15]=a022;
-  if (res[0]!=0) res[0][16]=a027;
-  if (res[0]!=0) res[0][17]=a032;
-  if (res[0]!=0) res[0][18]=a046;
-  if (res[0]!=0) res[0][19]=a019;
-  if (res[0]!=0) res[0][20]=a022;
-  if (res[0]!=0) res[0][21]=a028;
-  if (res[0]!=0) res[0][22]=a027;
-  if (res[0]!=0) res[0][23]=a032;
-  if (res[0]!=0) res[0][24]=a030;
-  if (res[0]!=0) res[0][25]=a027;
-  if (res[0]!=0) res[0][26]=a027;
-  if (res[0]!=0) res[0][27]=a027;
-  if (res[0]!=0) res[0][28]=a017;
+  if (hg_res0) hg_res0[11]=a032;
+  if (hg_res0) hg_res0[12]=a037;
+  if (hg_res0) hg_res0[13]=a042;
+  if (hg_res0) hg_res0[14]=a016;
+  if (hg_res0) hg_res0[15]=a022;
+  if (hg_res0) hg_res0[16]=a027;
+  if (hg_res0) hg_res0[17]=a032;
+  if (hg_res0) hg_res0[18]=a046;
+  if (hg_res0) hg_res0[19]=a019;
+  if (hg_res0) hg_res0[20]=a022;
+  if (hg_res0) hg_res0[21]=a028;
+  if (hg_res0) hg_res0[22]=a027;
+  if (hg_res0) hg_res0[23]=a032;
+  if (hg_res0) hg_res0[24]=a030;
+  if (hg_res0) hg_res0[25]=a027;
+  if (hg_res0) hg_res0[26]=a027;
+  if (hg_res0) hg_res0[27]=a027;
+  if (hg_res0) hg_res0[28]=a017;
   a017=0.;
-  if (res[0]!=0) res[0][29]=a017;
-  if (res[0]!=0) res[0][30]=a045;
-  if (res[0]!=0) res[0][31]=a032;
-  if (res[0]!=0) res[0][32]=a032;
-  if (res[0]!=0) res[0][33]=a032;
-  if (res[0]!=0) res[0][34]=a017;
-  if (res[0]!=0) res[0][35]=a013;
-  a032=arg[1]? arg[1][1] : 0;
-  a045=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[29]=a017;
+  if (hg_res0) hg_res0[30]=a045;
+  if (hg_res0) hg_res0[31]=a032;
+  if (hg_res0) hg_res0[32]=a032;
+  if (hg_res0) hg_res0[33]=a032;
+  if (hg_res0) hg_res0[34]=a017;
+  if (hg_res0) hg_res0[35]=a013;
+  a032=hg_arg1[1];
+  a045=hg_arg1[0];
   a027=(a040*a045);
   a030=(a031*a027);
   a028=(a032*a030);
@@ -533,7 +544,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a042=(a027*a032);
   a037=(a005*a042);
   a028=(a028-a037);
-  a037=arg[1]? arg[1][2] : 0;
+  a037=hg_arg1[2];
   a021=(a032+a037);
   a035=2.4171874999999993e-01;
   a038=(a035*a027);
@@ -594,7 +605,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a058=(a011*a029);
   a059=(a023*a056);
   a058=(a058+a059);
-  a059=arg[1]? arg[1][3] : 0;
+  a059=hg_arg1[3];
   a060=(a058*a059);
   a057=(a057-a060);
   a060=(a012*a057);
@@ -659,7 +670,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a054=(a077*a059);
   a074=(a074-a054);
   a054=(a025*a074);
-  a081=arg[1]? arg[1][4] : 0;
+  a081=hg_arg1[4];
   a083=(a072*a081);
   a054=(a054+a083);
   a083=(a015*a054);
@@ -669,7 +680,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a085=(a077+a081);
   a086=(a015*a085);
   a084=(a084-a086);
-  a086=arg[1]? arg[1][5] : 0;
+  a086=hg_arg1[5];
   a087=(a084*a086);
   a083=(a083+a087);
   a087=(a018*a083);
@@ -1014,7 +1025,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a039=(a039+a109);
   a039=(a049*a039);
   a028=(a028-a039);
-  if (res[1]!=0) res[1][0]=a028;
+  if (hg_res1) hg_res1[0]=a028;
   a010=(a010*a105);
   a027=(a027*a005);
   a045=(a045*a030);
@@ -1050,11 +1061,11 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a020*a126);
   a126=(a107+a126);
   a010=(a010+a126);
-  if (res[1]!=0) res[1][1]=a010;
-  if (res[1]!=0) res[1][2]=a107;
-  if (res[1]!=0) res[1][3]=a058;
-  if (res[1]!=0) res[1][4]=a060;
-  if (res[1]!=0) res[1][5]=a091;
+  if (hg_res1) hg_res1[1]=a010;
+  if (hg_res1) hg_res1[2]=a107;
+  if (hg_res1) hg_res1[3]=a058;
+  if (hg_res1) hg_res1[4]=a060;
+  if (hg_res1) hg_res1[5]=a091;
   a091=(a007*a103);
   a060=(a006*a104);
   a091=(a091-a060);
@@ -1157,7 +1168,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a091=(a049*a091);
   a066=(a066+a091);
   a066=(-a066);
-  if (res[2]!=0) res[2][0]=a066;
+  if (hg_res2) hg_res2[0]=a066;
   a010=(a025*a010);
   a041=(a024*a041);
   a010=(a010-a041);
@@ -1170,12 +1181,12 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=2.3053892400000006e+01;
   a044=(a044*a040);
   a052=(a052-a044);
-  if (res[2]!=0) res[2][1]=a052;
-  if (res[2]!=0) res[2][2]=a107;
-  if (res[2]!=0) res[2][3]=a010;
-  if (res[2]!=0) res[2][4]=a017;
-  if (res[2]!=0) res[2][5]=a017;
-  a010=arg[0]? arg[0][0] : 0;
+  if (hg_res2) hg_res2[1]=a052;
+  if (hg_res2) hg_res2[2]=a107;
+  if (hg_res2) hg_res2[3]=a010;
+  if (hg_res2) hg_res2[4]=a017;
+  if (hg_res2) hg_res2[5]=a017;
+  a010=hg_arg0[0];
   a107=cos(a010);
   a052=(a107*a004);
   a044=(a052*a007);
@@ -1198,7 +1209,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a044=(a044+a085);
   a085=(a044*a015);
   a091=(a091-a085);
-  if (res[3]!=0) res[3][0]=a091;
+  if (hg_res3) hg_res3[0]=a091;
   a085=(a010*a004);
   a126=(a085*a007);
   a002=(a010*a002);
@@ -1219,7 +1230,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126+a047);
   a047=(a126*a015);
   a060=(a060-a047);
-  if (res[3]!=0) res[3][1]=a060;
+  if (hg_res3) hg_res3[1]=a060;
   a047=(a040*a007);
   a058=(a004*a006);
   a047=(a047+a058);
@@ -1237,8 +1248,8 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a047=(a067*a015);
   a054=(a054+a047);
   a047=(-a054);
-  if (res[3]!=0) res[3][2]=a047;
-  if (res[3]!=0) res[3][3]=a017;
+  if (hg_res3) hg_res3[2]=a047;
+  if (hg_res3) hg_res3[3]=a017;
   a041=(a041*a024);
   a047=(a010*a025);
   a041=(a041+a047);
@@ -1248,7 +1259,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a066=(a066+a064);
   a047=(a047+a066);
   a064=(-a047);
-  if (res[3]!=0) res[3][4]=a064;
+  if (hg_res3) hg_res3[4]=a064;
   a064=(a107*a025);
   a098=(a098*a024);
   a064=(a064-a098);
@@ -1257,25 +1268,25 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a071=(a126*a014);
   a103=(a103+a071);
   a098=(a098-a103);
-  if (res[3]!=0) res[3][5]=a098;
+  if (hg_res3) hg_res3[5]=a098;
   a058=(a058*a024);
   a071=(a001*a058);
   a077=(a067*a014);
   a040=(a040*a015);
   a077=(a077-a040);
   a071=(a071-a077);
-  if (res[3]!=0) res[3][6]=a071;
-  if (res[3]!=0) res[3][7]=a017;
+  if (hg_res3) hg_res3[6]=a071;
+  if (hg_res3) hg_res3[7]=a017;
   a066=(a001*a066);
   a066=(a066-a041);
-  if (res[3]!=0) res[3][8]=a066;
+  if (hg_res3) hg_res3[8]=a066;
   a103=(a001*a103);
   a103=(a064+a103);
-  if (res[3]!=0) res[3][9]=a103;
+  if (hg_res3) hg_res3[9]=a103;
   a077=(a001*a077);
   a077=(a058+a077);
-  if (res[3]!=0) res[3][10]=a077;
-  if (res[3]!=0) res[3][11]=a017;
+  if (hg_res3) hg_res3[10]=a077;
+  if (hg_res3) hg_res3[11]=a017;
   a104=(a020*a104);
   a040=(a034*a010);
   a104=(a104-a040);
@@ -1290,7 +1301,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=8.2299999999999998e-02;
   a000=(a029*a041);
   a000=(a133-a000);
-  if (res[3]!=0) res[3][12]=a000;
+  if (hg_res3) hg_res3[12]=a000;
   a049=(a049*a107);
   a034=(a034*a107);
   a002=(a020*a002);
@@ -1304,7 +1315,7 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a076+a002);
   a036=(a029*a064);
   a002=(a002+a036);
-  if (res[3]!=0) res[3][13]=a002;
+  if (hg_res3) hg_res3[13]=a002;
   a053=8.9159000000000002e-02;
   a020=(a020*a004);
   a020=(a053+a020);
@@ -1314,97 +1325,97 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a065+a092);
   a096=(a029*a058);
   a092=(a092+a096);
-  if (res[3]!=0) res[3][14]=a092;
+  if (hg_res3) hg_res3[14]=a092;
   a004=1.;
-  if (res[3]!=0) res[3][15]=a004;
+  if (hg_res3) hg_res3[15]=a004;
   a102=(-a002);
-  if (res[4]!=0) res[4][0]=a102;
-  if (res[4]!=0) res[4][1]=a000;
-  if (res[4]!=0) res[4][2]=a017;
-  if (res[4]!=0) res[4][3]=a017;
-  if (res[4]!=0) res[4][4]=a017;
-  if (res[4]!=0) res[4][5]=a004;
+  if (hg_res4) hg_res4[0]=a102;
+  if (hg_res4) hg_res4[1]=a000;
+  if (hg_res4) hg_res4[2]=a017;
+  if (hg_res4) hg_res4[3]=a017;
+  if (hg_res4) hg_res4[4]=a017;
+  if (hg_res4) hg_res4[5]=a004;
   a053=(a092-a053);
   a004=(a107*a053);
-  if (res[4]!=0) res[4][6]=a004;
+  if (hg_res4) hg_res4[6]=a004;
   a053=(a010*a053);
-  if (res[4]!=0) res[4][7]=a053;
+  if (hg_res4) hg_res4[7]=a053;
   a049=(a002-a049);
   a049=(a010*a049);
   a040=(a000+a040);
   a040=(a107*a040);
   a049=(a049+a040);
   a049=(-a049);
-  if (res[4]!=0) res[4][8]=a049;
+  if (hg_res4) hg_res4[8]=a049;
   a049=(-a010);
-  if (res[4]!=0) res[4][9]=a049;
-  if (res[4]!=0) res[4][10]=a107;
-  if (res[4]!=0) res[4][11]=a017;
+  if (hg_res4) hg_res4[9]=a049;
+  if (hg_res4) hg_res4[10]=a107;
+  if (hg_res4) hg_res4[11]=a017;
   a020=(a092-a020);
   a040=(a107*a020);
-  if (res[4]!=0) res[4][12]=a040;
+  if (hg_res4) hg_res4[12]=a040;
   a020=(a010*a020);
-  if (res[4]!=0) res[4][13]=a020;
+  if (hg_res4) hg_res4[13]=a020;
   a034=(a002-a034);
   a034=(a010*a034);
   a104=(a000-a104);
   a104=(a107*a104);
   a034=(a034+a104);
   a034=(-a034);
-  if (res[4]!=0) res[4][14]=a034;
-  if (res[4]!=0) res[4][15]=a049;
-  if (res[4]!=0) res[4][16]=a107;
-  if (res[4]!=0) res[4][17]=a017;
+  if (hg_res4) hg_res4[14]=a034;
+  if (hg_res4) hg_res4[15]=a049;
+  if (hg_res4) hg_res4[16]=a107;
+  if (hg_res4) hg_res4[17]=a017;
   a092=(a092-a065);
   a065=(a107*a092);
-  if (res[4]!=0) res[4][18]=a065;
+  if (hg_res4) hg_res4[18]=a065;
   a065=(a010*a092);
-  if (res[4]!=0) res[4][19]=a065;
+  if (hg_res4) hg_res4[19]=a065;
   a085=(a002-a085);
   a010=(a010*a085);
   a052=(a000-a052);
   a052=(a107*a052);
   a010=(a010+a052);
   a010=(-a010);
-  if (res[4]!=0) res[4][20]=a010;
-  if (res[4]!=0) res[4][21]=a049;
-  if (res[4]!=0) res[4][22]=a107;
-  if (res[4]!=0) res[4][23]=a017;
+  if (hg_res4) hg_res4[20]=a010;
+  if (hg_res4) hg_res4[21]=a049;
+  if (hg_res4) hg_res4[22]=a107;
+  if (hg_res4) hg_res4[23]=a017;
   a017=(a126*a092);
   a002=(a002-a076);
   a076=(a067*a002);
   a017=(a017-a076);
-  if (res[4]!=0) res[4][24]=a017;
+  if (hg_res4) hg_res4[24]=a017;
   a062=(a000-a062);
   a017=(a067*a062);
   a092=(a044*a092);
   a017=(a017-a092);
-  if (res[4]!=0) res[4][25]=a017;
+  if (hg_res4) hg_res4[25]=a017;
   a002=(a044*a002);
   a062=(a126*a062);
   a002=(a002-a062);
-  if (res[4]!=0) res[4][26]=a002;
-  if (res[4]!=0) res[4][27]=a044;
-  if (res[4]!=0) res[4][28]=a126;
-  if (res[4]!=0) res[4][29]=a067;
+  if (hg_res4) hg_res4[26]=a002;
+  if (hg_res4) hg_res4[27]=a044;
+  if (hg_res4) hg_res4[28]=a126;
+  if (hg_res4) hg_res4[29]=a067;
   a067=(a064*a096);
   a126=(a058*a036);
   a067=(a067-a126);
-  if (res[4]!=0) res[4][30]=a067;
+  if (hg_res4) hg_res4[30]=a067;
   a000=(a000-a133);
   a133=(a058*a000);
   a096=(a041*a096);
   a133=(a133+a096);
-  if (res[4]!=0) res[4][31]=a133;
+  if (hg_res4) hg_res4[31]=a133;
   a036=(a041*a036);
   a000=(a064*a000);
   a036=(a036+a000);
   a036=(-a036);
-  if (res[4]!=0) res[4][32]=a036;
+  if (hg_res4) hg_res4[32]=a036;
   a041=(-a041);
-  if (res[4]!=0) res[4][33]=a041;
-  if (res[4]!=0) res[4][34]=a064;
-  if (res[4]!=0) res[4][35]=a058;
+  if (hg_res4) hg_res4[33]=a041;
+  if (hg_res4) hg_res4[34]=a064;
+  if (hg_res4) hg_res4[35]=a058;
   a090=(a090+a042);
   a042=(a007*a090);
   a108=(a108+a110);
@@ -1478,19 +1489,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a129=(a129+a084);
   a084=(a066*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][0]=a059;
+  if (hg_res5) hg_res5[0]=a059;
   a059=(a060*a122);
   a084=(a098*a131);
   a059=(a059+a084);
   a084=(a103*a129);
   a059=(a059+a084);
-  if (res[5]!=0) res[5][1]=a059;
+  if (hg_res5) hg_res5[1]=a059;
   a131=(a071*a131);
   a122=(a054*a122);
   a131=(a131-a122);
   a129=(a077*a129);
   a131=(a131+a129);
-  if (res[5]!=0) res[5][2]=a131;
+  if (hg_res5) hg_res5[2]=a131;
   a091=(a091*a099);
   a131=(a001*a121);
   a131=(a131+a083);
@@ -1500,19 +1511,19 @@ static int casadi_f0(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001-a121);
   a066=(a066*a001);
   a091=(a091+a066);
-  if (res[5]!=0) res[5][3]=a091;
+  if (hg_res5) hg_res5[3]=a091;
   a060=(a060*a099);
   a098=(a098*a131);
   a060=(a060-a098);
   a103=(a103*a001);
   a060=(a060+a103);
-  if (res[5]!=0) res[5][4]=a060;
+  if (hg_res5) hg_res5[4]=a060;
   a077=(a077*a001);
   a054=(a054*a099);
   a071=(a071*a131);
   a054=(a054+a071);
   a077=(a077-a054);
-  if (res[5]!=0) res[5][5]=a077;
+  if (hg_res5) hg_res5[5]=a077;
   return 0;
 }
 
@@ -1602,90 +1613,100 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_dynamics_work_bytes(casadi_int *sz_arg
 
 /* ur5_spring_plate_environment:(s[4],s_dot[4],env_params[3])->(p[6],T[6x4],T_dot_s_dot[6],Y[6x3],B_E,n_E,pivot_ratio) */
 static int casadi_f1(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a0, a1, a2, a3, a4;
-  a0=arg[0]? arg[0][1] : 0;
-  if (res[0]!=0) res[0][0]=a0;
-  a0=arg[0]? arg[0][2] : 0;
-  if (res[0]!=0) res[0][1]=a0;
+  a0=hg_arg0[1];
+  if (hg_res0) hg_res0[0]=a0;
+  a0=hg_arg0[2];
+  if (hg_res0) hg_res0[1]=a0;
   a0=4.3160199999999999e-01;
-  a1=arg[0]? arg[0][0] : 0;
+  a1=hg_arg0[0];
   a0=(a0-a1);
-  if (res[0]!=0) res[0][2]=a0;
+  if (hg_res0) hg_res0[2]=a0;
   a0=3.1407959999999999e+00;
-  if (res[0]!=0) res[0][3]=a0;
+  if (hg_res0) hg_res0[3]=a0;
   a0=7.9600000000000005e-04;
-  if (res[0]!=0) res[0][4]=a0;
-  a0=arg[0]? arg[0][3] : 0;
+  if (hg_res0) hg_res0[4]=a0;
+  a0=hg_arg0[3];
   a2=1.2707970000000000e+00;
   a0=(a0-a2);
-  if (res[0]!=0) res[0][5]=a0;
+  if (hg_res0) hg_res0[5]=a0;
   a0=0.;
-  if (res[1]!=0) res[1][0]=a0;
-  if (res[1]!=0) res[1][1]=a0;
+  if (hg_res1) hg_res1[0]=a0;
+  if (hg_res1) hg_res1[1]=a0;
   a2=-1.;
-  if (res[1]!=0) res[1][2]=a2;
-  if (res[1]!=0) res[1][3]=a0;
-  if (res[1]!=0) res[1][4]=a0;
-  if (res[1]!=0) res[1][5]=a0;
+  if (hg_res1) hg_res1[2]=a2;
+  if (hg_res1) hg_res1[3]=a0;
+  if (hg_res1) hg_res1[4]=a0;
+  if (hg_res1) hg_res1[5]=a0;
   a3=1.;
-  if (res[1]!=0) res[1][6]=a3;
-  if (res[1]!=0) res[1][7]=a0;
-  if (res[1]!=0) res[1][8]=a0;
-  if (res[1]!=0) res[1][9]=a0;
-  if (res[1]!=0) res[1][10]=a0;
-  if (res[1]!=0) res[1][11]=a0;
-  if (res[1]!=0) res[1][12]=a0;
-  if (res[1]!=0) res[1][13]=a3;
-  if (res[1]!=0) res[1][14]=a0;
-  if (res[1]!=0) res[1][15]=a0;
-  if (res[1]!=0) res[1][16]=a0;
-  if (res[1]!=0) res[1][17]=a0;
-  if (res[1]!=0) res[1][18]=a0;
-  if (res[1]!=0) res[1][19]=a0;
-  if (res[1]!=0) res[1][20]=a0;
-  if (res[1]!=0) res[1][21]=a0;
-  if (res[1]!=0) res[1][22]=a0;
-  if (res[1]!=0) res[1][23]=a3;
-  if (res[2]!=0) res[2][0]=a0;
-  if (res[2]!=0) res[2][1]=a0;
-  if (res[2]!=0) res[2][2]=a0;
-  if (res[2]!=0) res[2][3]=a0;
-  if (res[2]!=0) res[2][4]=a0;
-  if (res[2]!=0) res[2][5]=a0;
-  if (res[3]!=0) res[3][0]=a0;
-  if (res[3]!=0) res[3][1]=a0;
-  if (res[3]!=0) res[3][2]=a2;
-  if (res[3]!=0) res[3][3]=a0;
-  if (res[3]!=0) res[3][4]=a0;
-  if (res[3]!=0) res[3][5]=a0;
-  if (res[3]!=0) res[3][6]=a0;
-  if (res[3]!=0) res[3][7]=a0;
-  if (res[3]!=0) res[3][8]=a0;
-  if (res[3]!=0) res[3][9]=a3;
-  if (res[3]!=0) res[3][10]=a0;
-  if (res[3]!=0) res[3][11]=a0;
-  if (res[3]!=0) res[3][12]=a0;
-  if (res[3]!=0) res[3][13]=a0;
-  if (res[3]!=0) res[3][14]=a0;
-  if (res[3]!=0) res[3][15]=a0;
-  if (res[3]!=0) res[3][16]=a3;
-  if (res[3]!=0) res[3][17]=a0;
-  a0=arg[2]? arg[2][0] : 0;
-  if (res[4]!=0) res[4][0]=a0;
-  a2=arg[2]? arg[2][1] : 0;
-  a4=arg[1]? arg[1][0] : 0;
+  if (hg_res1) hg_res1[6]=a3;
+  if (hg_res1) hg_res1[7]=a0;
+  if (hg_res1) hg_res1[8]=a0;
+  if (hg_res1) hg_res1[9]=a0;
+  if (hg_res1) hg_res1[10]=a0;
+  if (hg_res1) hg_res1[11]=a0;
+  if (hg_res1) hg_res1[12]=a0;
+  if (hg_res1) hg_res1[13]=a3;
+  if (hg_res1) hg_res1[14]=a0;
+  if (hg_res1) hg_res1[15]=a0;
+  if (hg_res1) hg_res1[16]=a0;
+  if (hg_res1) hg_res1[17]=a0;
+  if (hg_res1) hg_res1[18]=a0;
+  if (hg_res1) hg_res1[19]=a0;
+  if (hg_res1) hg_res1[20]=a0;
+  if (hg_res1) hg_res1[21]=a0;
+  if (hg_res1) hg_res1[22]=a0;
+  if (hg_res1) hg_res1[23]=a3;
+  if (hg_res2) hg_res2[0]=a0;
+  if (hg_res2) hg_res2[1]=a0;
+  if (hg_res2) hg_res2[2]=a0;
+  if (hg_res2) hg_res2[3]=a0;
+  if (hg_res2) hg_res2[4]=a0;
+  if (hg_res2) hg_res2[5]=a0;
+  if (hg_res3) hg_res3[0]=a0;
+  if (hg_res3) hg_res3[1]=a0;
+  if (hg_res3) hg_res3[2]=a2;
+  if (hg_res3) hg_res3[3]=a0;
+  if (hg_res3) hg_res3[4]=a0;
+  if (hg_res3) hg_res3[5]=a0;
+  if (hg_res3) hg_res3[6]=a0;
+  if (hg_res3) hg_res3[7]=a0;
+  if (hg_res3) hg_res3[8]=a0;
+  if (hg_res3) hg_res3[9]=a3;
+  if (hg_res3) hg_res3[10]=a0;
+  if (hg_res3) hg_res3[11]=a0;
+  if (hg_res3) hg_res3[12]=a0;
+  if (hg_res3) hg_res3[13]=a0;
+  if (hg_res3) hg_res3[14]=a0;
+  if (hg_res3) hg_res3[15]=a0;
+  if (hg_res3) hg_res3[16]=a3;
+  if (hg_res3) hg_res3[17]=a0;
+  a0=hg_arg2[0];
+  if (hg_res4) hg_res4[0]=a0;
+  a2=hg_arg2[1];
+  a4=hg_arg1[0];
   a2=(a2*a4);
-  a4=arg[2]? arg[2][2] : 0;
+  a4=hg_arg2[2];
   a4=(a4*a1);
   a2=(a2+a4);
-  if (res[5]!=0) res[5][0]=a2;
+  if (hg_res5) hg_res5[0]=a2;
   a2=casadi_fabs(a0);
   a4=HYBRIDGEN_FLOOR;
   a2=casadi_fmax(a2,a4);
   a0=(a0/a2);
   a3=casadi_fmin(a3,a0);
-  if (res[6]!=0) res[6][0]=a3;
+  if (hg_res6) hg_res6[0]=a3;
   return 0;
 }
 
@@ -1779,6 +1800,21 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_environment_work_bytes(casadi_int *sz_
 
 /* ur5_spring_plate_coupled_dynamics:(q[6],q_dot[6],s[4],s_dot[4],u[6],env_params[3])->(Q[6x6],m[6],Q_hat[6x6],m_hat[6],lambda_A,lambda_R[2],s_ddot_K[3],s_ddot_D,pivot_ratio) */
 static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -1800,12 +1836,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a204, a205, a206, a207, a208, a209, a210, a211, a212, a213, a214, a215;
   casadi_real a216, a217, a218, a219, a220, a221, a222, a223, a224, a225, a226, a227;
   casadi_real a228, a229, a230;
-  a000=arg[0]? arg[0][0] : 0;
+  a000=hg_arg0[0];
   a001=cos(a000);
   a002=8.9159000000000002e-02;
   a003=4.2499999999999999e-01;
   a004=4.8966386501092529e-12;
-  a005=arg[0]? arg[0][1] : 0;
+  a005=hg_arg0[1];
   a006=cos(a005);
   a007=(a004*a006);
   a005=sin(a005);
@@ -1813,7 +1849,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a003*a007);
   a008=(a002+a008);
   a009=3.9224999999999999e-01;
-  a010=arg[0]? arg[0][2] : 0;
+  a010=hg_arg0[2];
   a011=cos(a010);
   a012=(a007*a011);
   a005=(a004*a005);
@@ -1824,7 +1860,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a009*a012);
   a014=(a008+a014);
   a015=9.4649999999999998e-02;
-  a016=arg[0]? arg[0][3] : 0;
+  a016=hg_arg0[3];
   a017=cos(a016);
   a018=(a004*a017);
   a016=sin(a016);
@@ -1844,7 +1880,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a017=(a017+a016);
   a012=(a012*a017);
   a020=(a020+a012);
-  a012=arg[0]? arg[0][4] : 0;
+  a012=hg_arg0[4];
   a016=sin(a012);
   a024=(a020*a016);
   a025=(a023*a024);
@@ -1854,7 +1890,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=1.9163081355599992e-01;
   a028=1.1117275553100001e-01;
   a029=1.7136473145400000e-02;
-  a030=arg[0]? arg[0][5] : 0;
+  a030=hg_arg0[5];
   a031=cos(a030);
   a032=(a029*a031);
   a033=(a032*a031);
@@ -2395,7 +2431,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a092=(a056*a043);
   a069=(a069-a092);
   a092=(-a069);
-  if (res[0]!=0) res[0][0]=a092;
+  if (hg_res0) hg_res0[0]=a092;
   a008=(a000*a008);
   a083=(a083/a040);
   a092=(a061*a083);
@@ -2451,7 +2487,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a025=(a082*a043);
   a092=(a092-a025);
   a025=(-a092);
-  if (res[0]!=0) res[0][1]=a025;
+  if (hg_res0) hg_res0[1]=a025;
   a025=casadi_sq(a033);
   a022=casadi_sq(a077);
   a025=(a025+a022);
@@ -2462,14 +2498,14 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=casadi_sq(a043);
   a025=(a025+a022);
   a022=-1.;
-  a094=arg[5]? arg[5][0] : 0;
+  a094=hg_arg5[0];
   a095=casadi_fmax(a094,a038);
   a095=sqrt(a095);
   a096=(a022/a095);
   a096=(a096/a095);
   a096=(a025-a096);
   a097=(-a096);
-  if (res[0]!=0) res[0][2]=a097;
+  if (hg_res0) hg_res0[2]=a097;
   a097=(a000/a048);
   a098=(a097*a033);
   a099=(a051*a097);
@@ -2505,7 +2541,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a103=(a102*a043);
   a098=(a098+a103);
   a103=(-a098);
-  if (res[0]!=0) res[0][3]=a103;
+  if (hg_res0) hg_res0[3]=a103;
   a103=(a001/a048);
   a104=(a051*a103);
   a104=(a001-a104);
@@ -2541,7 +2577,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a109=(a108*a043);
   a105=(a105-a109);
   a109=(-a105);
-  if (res[0]!=0) res[0][4]=a109;
+  if (hg_res0) hg_res0[4]=a109;
   a109=(a059/a040);
   a109=(a109/a048);
   a110=(a109*a033);
@@ -2584,7 +2620,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=(a114*a043);
   a110=(a110-a115);
   a115=(-a110);
-  if (res[0]!=0) res[0][5]=a115;
+  if (hg_res0) hg_res0[5]=a115;
   a115=(a026*a099);
   a116=(a049*a097);
   a115=(a115-a116);
@@ -2594,7 +2630,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a115=(a115+a116);
   a116=(a056*a102);
   a115=(a115-a116);
-  if (res[0]!=0) res[0][6]=a115;
+  if (hg_res0) hg_res0[6]=a115;
   a116=(a008*a099);
   a117=(a002*a097);
   a116=(a116-a117);
@@ -2604,7 +2640,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a116=(a116+a117);
   a117=(a082*a102);
   a116=(a116-a117);
-  if (res[0]!=0) res[0][7]=a116;
+  if (hg_res0) hg_res0[7]=a116;
   a117=(a033*a097);
   a118=(a077*a099);
   a117=(a117+a118);
@@ -2614,7 +2650,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a117=(a117+a118);
   a118=(a043*a102);
   a117=(a117+a118);
-  if (res[0]!=0) res[0][8]=a117;
+  if (hg_res0) hg_res0[8]=a117;
   a118=casadi_sq(a097);
   a119=casadi_sq(a099);
   a118=(a118+a119);
@@ -2624,7 +2660,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a118=(a118+a119);
   a119=casadi_sq(a102);
   a118=(a118+a119);
-  if (res[0]!=0) res[0][9]=a118;
+  if (hg_res0) hg_res0[9]=a118;
   a119=(a104*a099);
   a120=(a103*a097);
   a119=(a119-a120);
@@ -2634,7 +2670,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a119=(a119+a120);
   a120=(a108*a102);
   a119=(a119-a120);
-  if (res[0]!=0) res[0][10]=a119;
+  if (hg_res0) hg_res0[10]=a119;
   a120=(a109*a097);
   a121=(a111*a099);
   a120=(a120-a121);
@@ -2644,7 +2680,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a120=(a120+a121);
   a121=(a114*a102);
   a120=(a120-a121);
-  if (res[0]!=0) res[0][11]=a120;
+  if (hg_res0) hg_res0[11]=a120;
   a121=(a049*a103);
   a122=(a026*a104);
   a121=(a121+a122);
@@ -2654,7 +2690,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a121+a122);
   a122=(a056*a108);
   a121=(a121+a122);
-  if (res[0]!=0) res[0][12]=a121;
+  if (hg_res0) hg_res0[12]=a121;
   a122=(a002*a103);
   a123=(a008*a104);
   a122=(a122+a123);
@@ -2664,7 +2700,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a122+a123);
   a123=(a082*a108);
   a122=(a122+a123);
-  if (res[0]!=0) res[0][13]=a122;
+  if (hg_res0) hg_res0[13]=a122;
   a123=(a077*a104);
   a124=(a033*a103);
   a123=(a123-a124);
@@ -2674,7 +2710,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=(a123+a124);
   a124=(a043*a108);
   a123=(a123-a124);
-  if (res[0]!=0) res[0][14]=a123;
+  if (hg_res0) hg_res0[14]=a123;
   a124=(a099*a104);
   a125=(a097*a103);
   a124=(a124-a125);
@@ -2684,7 +2720,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a124=(a124+a125);
   a125=(a102*a108);
   a124=(a124-a125);
-  if (res[0]!=0) res[0][15]=a124;
+  if (hg_res0) hg_res0[15]=a124;
   a125=casadi_sq(a103);
   a126=casadi_sq(a104);
   a125=(a125+a126);
@@ -2694,7 +2730,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a125=(a125+a126);
   a126=casadi_sq(a108);
   a125=(a125+a126);
-  if (res[0]!=0) res[0][16]=a125;
+  if (hg_res0) hg_res0[16]=a125;
   a126=(a113*a107);
   a127=(a109*a103);
   a128=(a111*a104);
@@ -2704,31 +2740,31 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a126=(a126-a127);
   a127=(a114*a108);
   a126=(a126+a127);
-  if (res[0]!=0) res[0][17]=a126;
+  if (hg_res0) hg_res0[17]=a126;
   a127=1.;
-  if (res[0]!=0) res[0][18]=a127;
+  if (hg_res0) hg_res0[18]=a127;
   a128=0.;
-  if (res[0]!=0) res[0][19]=a128;
-  if (res[0]!=0) res[0][20]=a128;
-  if (res[0]!=0) res[0][21]=a128;
-  if (res[0]!=0) res[0][22]=a128;
-  if (res[0]!=0) res[0][23]=a128;
-  if (res[0]!=0) res[0][24]=a128;
-  if (res[0]!=0) res[0][25]=a127;
-  if (res[0]!=0) res[0][26]=a128;
-  if (res[0]!=0) res[0][27]=a128;
-  if (res[0]!=0) res[0][28]=a128;
-  if (res[0]!=0) res[0][29]=a128;
-  if (res[0]!=0) res[0][30]=a128;
-  if (res[0]!=0) res[0][31]=a128;
-  if (res[0]!=0) res[0][32]=a128;
-  if (res[0]!=0) res[0][33]=a128;
-  if (res[0]!=0) res[0][34]=a128;
-  if (res[0]!=0) res[0][35]=a127;
-  a129=arg[1]? arg[1][0] : 0;
+  if (hg_res0) hg_res0[19]=a128;
+  if (hg_res0) hg_res0[20]=a128;
+  if (hg_res0) hg_res0[21]=a128;
+  if (hg_res0) hg_res0[22]=a128;
+  if (hg_res0) hg_res0[23]=a128;
+  if (hg_res0) hg_res0[24]=a128;
+  if (hg_res0) hg_res0[25]=a127;
+  if (hg_res0) hg_res0[26]=a128;
+  if (hg_res0) hg_res0[27]=a128;
+  if (hg_res0) hg_res0[28]=a128;
+  if (hg_res0) hg_res0[29]=a128;
+  if (hg_res0) hg_res0[30]=a128;
+  if (hg_res0) hg_res0[31]=a128;
+  if (hg_res0) hg_res0[32]=a128;
+  if (hg_res0) hg_res0[33]=a128;
+  if (hg_res0) hg_res0[34]=a128;
+  if (hg_res0) hg_res0[35]=a127;
+  a129=hg_arg1[0];
   a130=(a063*a129);
   a131=(a005*a130);
-  a132=arg[1]? arg[1][1] : 0;
+  a132=hg_arg1[1];
   a133=(a131*a132);
   a134=9.8100000000000005e+00;
   a135=(a134*a013);
@@ -2773,7 +2809,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a153=(a131+a153);
   a154=(a011*a153);
   a152=(a152+a154);
-  a154=arg[1]? arg[1][2] : 0;
+  a154=hg_arg1[2];
   a155=(a152*a154);
   a146=(a146+a155);
   a156=(a044*a146);
@@ -2844,7 +2880,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a177=(a177+a178);
   a178=(a017*a177);
   a176=(a176+a178);
-  a178=arg[1]? arg[1][3] : 0;
+  a178=hg_arg1[3];
   a179=(a164*a178);
   a176=(a176-a179);
   a179=(a012*a176);
@@ -2852,7 +2888,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a181=(a166+a178);
   a182=(a012*a181);
   a180=(a180+a182);
-  a182=arg[1]? arg[1][4] : 0;
+  a182=hg_arg1[4];
   a183=(a180*a182);
   a179=(a179+a183);
   a183=(a028*a179);
@@ -2893,7 +2929,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a197=(a030*a196);
   a198=(a031*a184);
   a197=(a197+a198);
-  a198=arg[1]? arg[1][5] : 0;
+  a198=hg_arg1[5];
   a199=(a197*a198);
   a186=(a186-a199);
   a199=(a029*a186);
@@ -3391,7 +3427,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a178=(a178+a211);
   a063=(a063-a178);
   a178=(-a063);
-  if (res[1]!=0) res[1][0]=a178;
+  if (hg_res1) hg_res1[0]=a178;
   a178=(a083*a140);
   a211=(a002*a136);
   a178=(a178+a211);
@@ -3423,12 +3459,12 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a016=(a016+a047);
   a178=(a178-a016);
   a016=(-a178);
-  if (res[1]!=0) res[1][1]=a016;
-  a016=arg[5]? arg[5][1] : 0;
-  a047=arg[3]? arg[3][0] : 0;
+  if (hg_res1) hg_res1[1]=a016;
+  a016=hg_arg5[1];
+  a047=hg_arg3[0];
   a016=(a016*a047);
-  a047=arg[5]? arg[5][2] : 0;
-  a037=arg[2]? arg[2][0] : 0;
+  a047=hg_arg5[2];
+  a037=hg_arg2[0];
   a047=(a047*a037);
   a016=(a016+a047);
   a047=(a016/a095);
@@ -3461,7 +3497,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037-a179);
   a047=(a047+a037);
   a179=(-a047);
-  if (res[1]!=0) res[1][2]=a179;
+  if (hg_res1) hg_res1[2]=a179;
   a179=(a099*a156);
   a213=(a097*a136);
   a179=(a179-a213);
@@ -3482,7 +3518,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a000=(a000+a078);
   a179=(a179-a000);
   a000=(-a179);
-  if (res[1]!=0) res[1][3]=a000;
+  if (hg_res1) hg_res1[3]=a000;
   a000=(a103*a136);
   a078=(a104*a156);
   a000=(a000+a078);
@@ -3499,7 +3535,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a001=(a001+a071);
   a000=(a000-a001);
   a001=(-a000);
-  if (res[1]!=0) res[1][4]=a001;
+  if (hg_res1) hg_res1[4]=a001;
   a140=(a140/a040);
   a136=(a109*a136);
   a140=(a140-a136);
@@ -3518,81 +3554,81 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a024=(a024-a020);
   a140=(a140-a024);
   a024=(-a140);
-  if (res[1]!=0) res[1][5]=a024;
+  if (hg_res1) hg_res1[5]=a024;
   a024=(a069*a094);
   a024=(-a024);
-  if (res[2]!=0) res[2][0]=a024;
+  if (hg_res2) hg_res2[0]=a024;
   a024=(a092*a094);
   a024=(-a024);
-  if (res[2]!=0) res[2][1]=a024;
+  if (hg_res2) hg_res2[1]=a024;
   a024=(a025*a094);
   a022=(a022-a024);
-  if (res[2]!=0) res[2][2]=a022;
+  if (hg_res2) hg_res2[2]=a022;
   a022=(a098*a094);
   a022=(-a022);
-  if (res[2]!=0) res[2][3]=a022;
+  if (hg_res2) hg_res2[3]=a022;
   a022=(a105*a094);
   a022=(-a022);
-  if (res[2]!=0) res[2][4]=a022;
+  if (hg_res2) hg_res2[4]=a022;
   a022=(a110*a094);
   a022=(-a022);
-  if (res[2]!=0) res[2][5]=a022;
-  if (res[2]!=0) res[2][6]=a115;
-  if (res[2]!=0) res[2][7]=a116;
-  if (res[2]!=0) res[2][8]=a117;
-  if (res[2]!=0) res[2][9]=a118;
-  if (res[2]!=0) res[2][10]=a119;
-  if (res[2]!=0) res[2][11]=a120;
-  if (res[2]!=0) res[2][12]=a121;
-  if (res[2]!=0) res[2][13]=a122;
-  if (res[2]!=0) res[2][14]=a123;
-  if (res[2]!=0) res[2][15]=a124;
-  if (res[2]!=0) res[2][16]=a125;
-  if (res[2]!=0) res[2][17]=a126;
-  if (res[2]!=0) res[2][18]=a127;
-  if (res[2]!=0) res[2][19]=a128;
-  if (res[2]!=0) res[2][20]=a128;
-  if (res[2]!=0) res[2][21]=a128;
-  if (res[2]!=0) res[2][22]=a128;
-  if (res[2]!=0) res[2][23]=a128;
-  if (res[2]!=0) res[2][24]=a128;
-  if (res[2]!=0) res[2][25]=a127;
-  if (res[2]!=0) res[2][26]=a128;
-  if (res[2]!=0) res[2][27]=a128;
-  if (res[2]!=0) res[2][28]=a128;
-  if (res[2]!=0) res[2][29]=a128;
-  if (res[2]!=0) res[2][30]=a128;
-  if (res[2]!=0) res[2][31]=a128;
-  if (res[2]!=0) res[2][32]=a128;
-  if (res[2]!=0) res[2][33]=a128;
-  if (res[2]!=0) res[2][34]=a128;
-  if (res[2]!=0) res[2][35]=a127;
+  if (hg_res2) hg_res2[5]=a022;
+  if (hg_res2) hg_res2[6]=a115;
+  if (hg_res2) hg_res2[7]=a116;
+  if (hg_res2) hg_res2[8]=a117;
+  if (hg_res2) hg_res2[9]=a118;
+  if (hg_res2) hg_res2[10]=a119;
+  if (hg_res2) hg_res2[11]=a120;
+  if (hg_res2) hg_res2[12]=a121;
+  if (hg_res2) hg_res2[13]=a122;
+  if (hg_res2) hg_res2[14]=a123;
+  if (hg_res2) hg_res2[15]=a124;
+  if (hg_res2) hg_res2[16]=a125;
+  if (hg_res2) hg_res2[17]=a126;
+  if (hg_res2) hg_res2[18]=a127;
+  if (hg_res2) hg_res2[19]=a128;
+  if (hg_res2) hg_res2[20]=a128;
+  if (hg_res2) hg_res2[21]=a128;
+  if (hg_res2) hg_res2[22]=a128;
+  if (hg_res2) hg_res2[23]=a128;
+  if (hg_res2) hg_res2[24]=a128;
+  if (hg_res2) hg_res2[25]=a127;
+  if (hg_res2) hg_res2[26]=a128;
+  if (hg_res2) hg_res2[27]=a128;
+  if (hg_res2) hg_res2[28]=a128;
+  if (hg_res2) hg_res2[29]=a128;
+  if (hg_res2) hg_res2[30]=a128;
+  if (hg_res2) hg_res2[31]=a128;
+  if (hg_res2) hg_res2[32]=a128;
+  if (hg_res2) hg_res2[33]=a128;
+  if (hg_res2) hg_res2[34]=a128;
+  if (hg_res2) hg_res2[35]=a127;
   a128=(a069*a016);
   a128=(a128-a063);
-  if (res[3]!=0) res[3][0]=a128;
+  if (hg_res3) hg_res3[0]=a128;
   a128=(a092*a016);
   a128=(a128-a178);
-  if (res[3]!=0) res[3][1]=a128;
+  if (hg_res3) hg_res3[1]=a128;
   a128=(a025*a016);
   a128=(a128-a037);
-  if (res[3]!=0) res[3][2]=a128;
+  if (hg_res3) hg_res3[2]=a128;
   a128=(a098*a016);
   a128=(a128-a179);
-  if (res[3]!=0) res[3][3]=a128;
+  if (hg_res3) hg_res3[3]=a128;
   a128=(a105*a016);
   a128=(a128-a000);
-  if (res[3]!=0) res[3][4]=a128;
+  if (hg_res3) hg_res3[4]=a128;
   a128=(a110*a016);
   a128=(a128-a140);
-  if (res[3]!=0) res[3][5]=a128;
+  if (hg_res3) hg_res3[5]=a128;
   a128=casadi_fmax(a096,a038);
   a128=sqrt(a128);
   a037=(a098/a128);
-  a124=arg[4]? arg[4][2] : 0;
-  a123=arg[4]? arg[4][0] : 0;
+  a124=hg_arg4[2];
+  a123=hg_arg4[0];
   a123=(a123/a040);
   a061=(a061*a123);
-  a117=arg[4]? arg[4][1] : 0;
+  a117=hg_arg4[1];
   a059=(a059*a123);
   a117=(a117-a059);
   a117=(a117/a048);
@@ -3603,7 +3639,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a074=(a099*a124);
   a061=(a097*a117);
   a074=(a074-a061);
-  a061=arg[4]? arg[4][3] : 0;
+  a061=hg_arg4[3];
   a085=(a085*a123);
   a084=(a084*a117);
   a085=(a085+a084);
@@ -3613,7 +3649,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a061=(a061/a046);
   a046=(a100*a061);
   a074=(a074-a046);
-  a046=arg[4]? arg[4][4] : 0;
+  a046=hg_arg4[4];
   a068=(a068*a123);
   a032=(a032*a117);
   a068=(a068+a032);
@@ -3625,7 +3661,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046/a045);
   a045=(a101*a046);
   a074=(a074+a045);
-  a045=arg[4]? arg[4][5] : 0;
+  a045=hg_arg4[5];
   a088=(a088*a123);
   a086=(a086*a117);
   a088=(a088+a086);
@@ -3692,9 +3728,9 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a037=(a037+a088);
   a037=(a037-a179);
   a037=(a037/a128);
-  if (res[4]!=0) res[4][0]=a037;
-  if (res[5]!=0) res[5][0]=a074;
-  if (res[5]!=0) res[5][1]=a055;
+  if (hg_res4) hg_res4[0]=a037;
+  if (hg_res5) hg_res5[0]=a074;
+  if (hg_res5) hg_res5[1]=a055;
   a128=(a049*a117);
   a179=(a072*a123);
   a128=(a128-a179);
@@ -3713,7 +3749,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a121=(a121*a055);
   a115=(a115+a121);
   a128=(a128-a115);
-  if (res[6]!=0) res[6][0]=a128;
+  if (hg_res6) hg_res6[0]=a128;
   a128=(a083*a123);
   a115=(a002*a117);
   a128=(a128+a115);
@@ -3732,7 +3768,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a122=(a122*a055);
   a116=(a116+a122);
   a128=(a128-a116);
-  if (res[6]!=0) res[6][1]=a128;
+  if (hg_res6) hg_res6[1]=a128;
   a123=(a123/a040);
   a117=(a109*a117);
   a123=(a123-a117);
@@ -3751,11 +3787,11 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a055=(a126*a055);
   a074=(a074+a055);
   a123=(a123-a074);
-  if (res[6]!=0) res[6][2]=a123;
+  if (hg_res6) hg_res6[2]=a123;
   a037=(a037-a016);
   a037=(a037/a095);
   a037=(a037/a095);
-  if (res[7]!=0) res[7][0]=a037;
+  if (hg_res7) hg_res7[0]=a037;
   a037=casadi_fabs(a064);
   a070=casadi_fabs(a070);
   a037=casadi_fmax(a037,a070);
@@ -4035,7 +4071,7 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a096=casadi_fmin(a096,a000);
   a064=casadi_fmin(a064,a096);
   a064=casadi_fmin(a064,a127);
-  if (res[8]!=0) res[8][0]=a064;
+  if (hg_res8) hg_res8[0]=a064;
   return 0;
 }
 
@@ -4139,6 +4175,14 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_coupled_dynamics_work_bytes(casadi_int
 
 /* ur5_spring_plate_filter_measures:(s[4],v_m[6],F_m[6],W[6x6])->(s_dot[4],lambda[3],residual_v,residual_F,pivot_ratio) */
 static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -4149,48 +4193,48 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85, a86, a87, a88, a89, a90, a91, a92, a93, a94, a95;
   casadi_real a96, a97, a98;
-  a00=arg[3]? arg[3][12] : 0;
-  a01=arg[3]? arg[3][14] : 0;
+  a00=hg_arg3[12];
+  a01=hg_arg3[14];
   a02=HYBRIDGEN_FLOOR;
   a03=casadi_fmax(a01,a02);
   a03=sqrt(a03);
   a04=(a00/a03);
-  a05=arg[3]? arg[3][0] : 0;
-  a06=arg[1]? arg[1][0] : 0;
+  a05=hg_arg3[0];
+  a06=hg_arg1[0];
   a07=(a05*a06);
-  a08=arg[3]? arg[3][1] : 0;
-  a09=arg[1]? arg[1][1] : 0;
+  a08=hg_arg3[1];
+  a09=hg_arg1[1];
   a10=(a08*a09);
   a10=(a07+a10);
-  a11=arg[3]? arg[3][2] : 0;
-  a12=arg[1]? arg[1][2] : 0;
+  a11=hg_arg3[2];
+  a12=hg_arg1[2];
   a13=(a11*a12);
   a10=(a10+a13);
-  a13=arg[3]? arg[3][3] : 0;
-  a14=arg[1]? arg[1][3] : 0;
+  a13=hg_arg3[3];
+  a14=hg_arg1[3];
   a15=(a13*a14);
   a10=(a10+a15);
-  a15=arg[3]? arg[3][4] : 0;
-  a16=arg[1]? arg[1][4] : 0;
+  a15=hg_arg3[4];
+  a16=hg_arg1[4];
   a17=(a15*a16);
   a10=(a10+a17);
-  a17=arg[3]? arg[3][5] : 0;
-  a18=arg[1]? arg[1][5] : 0;
+  a17=hg_arg3[5];
+  a18=hg_arg1[5];
   a19=(a17*a18);
   a10=(a10+a19);
   a19=(a00*a06);
-  a20=arg[3]? arg[3][13] : 0;
+  a20=hg_arg3[13];
   a21=(a20*a09);
   a19=(a19+a21);
   a21=(a01*a12);
   a19=(a19+a21);
-  a22=arg[3]? arg[3][15] : 0;
+  a22=hg_arg3[15];
   a23=(a22*a14);
   a19=(a19+a23);
-  a23=arg[3]? arg[3][16] : 0;
+  a23=hg_arg3[16];
   a24=(a23*a16);
   a19=(a19+a24);
-  a24=arg[3]? arg[3][17] : 0;
+  a24=hg_arg3[17];
   a25=(a24*a18);
   a19=(a19+a25);
   a19=(a19/a03);
@@ -4205,21 +4249,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a28=(a27*a04);
   a28=(a08-a28);
   a28=(a28/a26);
-  a29=arg[3]? arg[3][6] : 0;
+  a29=hg_arg3[6];
   a30=(a29*a06);
-  a31=arg[3]? arg[3][7] : 0;
+  a31=hg_arg3[7];
   a32=(a31*a09);
   a30=(a30+a32);
-  a33=arg[3]? arg[3][8] : 0;
+  a33=hg_arg3[8];
   a34=(a33*a12);
   a30=(a30+a34);
-  a34=arg[3]? arg[3][9] : 0;
+  a34=hg_arg3[9];
   a35=(a34*a14);
   a30=(a30+a35);
-  a35=arg[3]? arg[3][10] : 0;
+  a35=hg_arg3[10];
   a36=(a35*a16);
   a30=(a30+a36);
-  a36=arg[3]? arg[3][11] : 0;
+  a36=hg_arg3[11];
   a37=(a36*a18);
   a30=(a30+a37);
   a37=(a27*a19);
@@ -4242,21 +4286,21 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a40=(a40+a42);
   a40=(a36-a40);
   a40=(a40/a38);
-  a42=arg[3]? arg[3][30] : 0;
+  a42=hg_arg3[30];
   a43=(a42*a06);
-  a44=arg[3]? arg[3][31] : 0;
+  a44=hg_arg3[31];
   a45=(a44*a09);
   a43=(a43+a45);
-  a45=arg[3]? arg[3][32] : 0;
+  a45=hg_arg3[32];
   a46=(a45*a12);
   a43=(a43+a46);
-  a46=arg[3]? arg[3][33] : 0;
+  a46=hg_arg3[33];
   a47=(a46*a14);
   a43=(a43+a47);
-  a47=arg[3]? arg[3][34] : 0;
+  a47=hg_arg3[34];
   a48=(a47*a16);
   a43=(a43+a48);
-  a48=arg[3]? arg[3][35] : 0;
+  a48=hg_arg3[35];
   a49=(a48*a18);
   a43=(a43+a49);
   a50=(a39*a19);
@@ -4290,10 +4334,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04+a39);
   a04=(a04-a19);
   a04=(a04/a03);
-  if (res[0]!=0) res[0][0]=a04;
-  if (res[0]!=0) res[0][1]=a10;
-  if (res[0]!=0) res[0][2]=a30;
-  if (res[0]!=0) res[0][3]=a43;
+  if (hg_res0) hg_res0[0]=a04;
+  if (hg_res0) hg_res0[1]=a10;
+  if (hg_res0) hg_res0[2]=a30;
+  if (hg_res0) hg_res0[3]=a43;
   a03=-1.;
   a19=casadi_fmax(a05,a02);
   a19=sqrt(a19);
@@ -4322,7 +4366,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a52=(a52+a54);
   a52=(a23-a52);
   a52=(a52/a40);
-  a54=arg[3]? arg[3][29] : 0;
+  a54=hg_arg3[29];
   a55=(a17/a19);
   a56=(a55*a51);
   a57=(a55*a26);
@@ -4337,7 +4381,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a58=(a58/a40);
   a59=(a58*a52);
   a56=(a56+a59);
-  a59=arg[3]? arg[3][23] : 0;
+  a59=hg_arg3[23];
   a60=(a13/a19);
   a61=(a55*a60);
   a62=(a60*a26);
@@ -4353,7 +4397,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a64=(a58*a63);
   a61=(a61+a64);
   a61=(a59-a61);
-  a64=arg[3]? arg[3][21] : 0;
+  a64=hg_arg3[21];
   a65=casadi_sq(a60);
   a66=casadi_sq(a62);
   a65=(a65+a66);
@@ -4363,7 +4407,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a66=casadi_fmax(a65,a02);
   a66=sqrt(a66);
   a61=(a61/a66);
-  a67=arg[3]? arg[3][22] : 0;
+  a67=hg_arg3[22];
   a68=(a51*a60);
   a69=(a53*a62);
   a68=(a68+a69);
@@ -4374,7 +4418,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a69=(a61*a68);
   a56=(a56+a69);
   a56=(a54-a56);
-  a69=arg[3]? arg[3][28] : 0;
+  a69=hg_arg3[28];
   a70=casadi_sq(a51);
   a71=casadi_sq(a53);
   a70=(a70+a71);
@@ -4426,7 +4470,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a74=(a74-a78);
   a03=(a03-a74);
   a03=(a03/a40);
-  a74=arg[2]? arg[2][2] : 0;
+  a74=hg_arg2[2];
   a78=(a03*a74);
   a79=(a39*a03);
   a80=(a28*a03);
@@ -4446,19 +4490,19 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a81=(a55*a72);
   a79=(a79-a81);
   a79=(a79/a19);
-  a81=arg[2]? arg[2][0] : 0;
+  a81=hg_arg2[0];
   a79=(a79*a81);
-  a82=arg[2]? arg[2][1] : 0;
+  a82=hg_arg2[1];
   a80=(a80*a82);
   a79=(a79+a80);
   a78=(a78-a79);
-  a79=arg[2]? arg[2][3] : 0;
+  a79=hg_arg2[3];
   a80=(a73*a79);
   a78=(a78-a80);
-  a80=arg[2]? arg[2][4] : 0;
+  a80=hg_arg2[4];
   a83=(a77*a80);
   a78=(a78+a83);
-  a83=arg[2]? arg[2][5] : 0;
+  a83=hg_arg2[5];
   a72=(a72*a83);
   a78=(a78-a72);
   a72=(-a03);
@@ -4594,9 +4638,9 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a77=(a77-a73);
   a78=(a78-a77);
   a78=(a78/a72);
-  if (res[1]!=0) res[1][0]=a78;
-  if (res[1]!=0) res[1][1]=a93;
-  if (res[1]!=0) res[1][2]=a86;
+  if (hg_res1) hg_res1[0]=a78;
+  if (hg_res1) hg_res1[1]=a93;
+  if (hg_res1) hg_res1[2]=a86;
   a10=(a06-a10);
   a72=(a05*a10);
   a30=(a09-a30);
@@ -4605,10 +4649,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a12+a04);
   a77=(a00*a04);
   a72=(a72+a77);
-  a77=arg[3]? arg[3][18] : 0;
+  a77=hg_arg3[18];
   a77=(a77*a14);
   a72=(a72+a77);
-  a73=arg[3]? arg[3][24] : 0;
+  a73=hg_arg3[24];
   a73=(a73*a16);
   a72=(a72+a73);
   a43=(a18-a43);
@@ -4620,10 +4664,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a92=(a92+a90);
   a90=(a20*a04);
   a92=(a92+a90);
-  a90=arg[3]? arg[3][19] : 0;
+  a90=hg_arg3[19];
   a90=(a90*a14);
   a92=(a92+a90);
-  a87=arg[3]? arg[3][25] : 0;
+  a87=hg_arg3[25];
   a87=(a87*a16);
   a92=(a92+a87);
   a89=(a44*a43);
@@ -4635,10 +4679,10 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a92=(a92+a89);
   a89=(a01*a04);
   a92=(a92+a89);
-  a89=arg[3]? arg[3][20] : 0;
+  a89=hg_arg3[20];
   a89=(a89*a14);
   a92=(a92+a89);
-  a94=arg[3]? arg[3][26] : 0;
+  a94=hg_arg3[26];
   a94=(a94*a16);
   a92=(a92+a94);
   a96=(a45*a43);
@@ -4652,7 +4696,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a92=(a92+a96);
   a96=(a64*a14);
   a92=(a92+a96);
-  a95=arg[3]? arg[3][27] : 0;
+  a95=hg_arg3[27];
   a95=(a95*a16);
   a92=(a92+a95);
   a97=(a46*a43);
@@ -4750,7 +4794,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a07=sqrt(a07);
   a07=casadi_fmax(a07,a02);
   a72=(a72/a07);
-  if (res[2]!=0) res[2][0]=a72;
+  if (hg_res2) hg_res2[0]=a72;
   a72=(a81/a19);
   a07=(a26*a72);
   a07=(a82-a07);
@@ -4908,7 +4952,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a81=sqrt(a81);
   a81=casadi_fmax(a81,a02);
   a06=(a06/a81);
-  if (res[3]!=0) res[3][0]=a06;
+  if (hg_res3) hg_res3[0]=a06;
   a06=1.;
   a81=casadi_fabs(a01);
   a83=casadi_fabs(a05);
@@ -4959,7 +5003,7 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a85=(a85/a05);
   a03=casadi_fmin(a03,a85);
   a06=casadi_fmin(a06,a03);
-  if (res[4]!=0) res[4][0]=a06;
+  if (hg_res4) hg_res4[0]=a06;
   return 0;
 }
 
@@ -5051,6 +5095,17 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_filter_measures_work_bytes(casadi_int 
 
 /* ur5_spring_plate_environment_coordinates:(q[6],q_dot[6],s_guess[4],A[6])->(s[4],p[6],v[6],residual,iterations,converged,pivot_ratio) */
 static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
@@ -5060,12 +5115,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a60, a61, a62, a63, a64, a65, a66, a67, a68, a69, a70, a71;
   casadi_real a72, a73, a74, a75, a76, a77, a78, a79, a80, a81, a82, a83;
   casadi_real a84, a85, a86;
-  a00=arg[2]? arg[2][0] : 0;
-  a01=arg[3]? arg[3][2] : 0;
+  a00=hg_arg2[0];
+  a01=hg_arg3[2];
   a02=8.9159000000000002e-02;
   a03=4.2499999999999999e-01;
   a04=4.8966386501092529e-12;
-  a05=arg[0]? arg[0][1] : 0;
+  a05=hg_arg0[1];
   a06=cos(a05);
   a07=(a04*a06);
   a05=sin(a05);
@@ -5073,7 +5128,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a03*a07);
   a08=(a02+a08);
   a09=3.9224999999999999e-01;
-  a10=arg[0]? arg[0][2] : 0;
+  a10=hg_arg0[2];
   a11=cos(a10);
   a12=(a07*a11);
   a05=(a04*a05);
@@ -5084,7 +5139,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a14=(a09*a12);
   a14=(a08+a14);
   a15=9.4649999999999998e-02;
-  a16=arg[0]? arg[0][3] : 0;
+  a16=hg_arg0[3];
   a17=cos(a16);
   a18=(a04*a17);
   a16=sin(a16);
@@ -5104,7 +5159,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17+a16);
   a12=(a12*a17);
   a13=(a13+a12);
-  a12=arg[0]? arg[0][4] : 0;
+  a12=hg_arg0[4];
   a16=sin(a12);
   a23=(a13*a16);
   a24=(a22*a23);
@@ -5173,10 +5228,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a37=(a37/a28);
   a37=(a37/a28);
   a00=(a00-a37);
-  if (res[0]!=0) res[0][0]=a00;
-  a28=arg[2]? arg[2][1] : 0;
-  a38=arg[3]? arg[3][0] : 0;
-  a39=arg[0]? arg[0][0] : 0;
+  if (hg_res0) hg_res0[0]=a00;
+  a28=hg_arg2[1];
+  a38=hg_arg3[0];
+  a39=hg_arg0[0];
   a40=cos(a39);
   a05=(a05+a06);
   a06=(a40*a05);
@@ -5266,9 +5321,9 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a62=(a62/a53);
   a62=(a62/a53);
   a28=(a28+a62);
-  if (res[0]!=0) res[0][1]=a28;
-  a53=arg[2]? arg[2][2] : 0;
-  a63=arg[3]? arg[3][1] : 0;
+  if (hg_res0) hg_res0[1]=a28;
+  a53=hg_arg2[2];
+  a63=hg_arg3[1];
   a43=(a43*a40);
   a42=(a42*a40);
   a05=(a39*a05);
@@ -5351,13 +5406,13 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a69=(a69/a17);
   a69=(a69/a17);
   a53=(a53+a69);
-  if (res[0]!=0) res[0][2]=a53;
-  a17=arg[2]? arg[2][3] : 0;
-  a70=arg[3]? arg[3][5] : 0;
+  if (hg_res0) hg_res0[2]=a53;
+  a17=hg_arg2[3];
+  a70=hg_arg3[5];
   a07=(a07*a12);
   a71=(a40*a16);
   a07=(a07+a71);
-  a71=arg[0]? arg[0][5] : 0;
+  a71=hg_arg0[5];
   a72=cos(a71);
   a07=(a07*a72);
   a71=sin(a71);
@@ -5463,10 +5518,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a83=(a83/a16);
   a83=(a83/a16);
   a17=(a17+a83);
-  if (res[0]!=0) res[0][3]=a17;
-  if (res[1]!=0) res[1][0]=a51;
-  if (res[1]!=0) res[1][1]=a15;
-  if (res[1]!=0) res[1][2]=a21;
+  if (hg_res0) hg_res0[3]=a17;
+  if (hg_res1) hg_res1[0]=a51;
+  if (hg_res1) hg_res1[1]=a15;
+  if (hg_res1) hg_res1[2]=a21;
   a16=(a04*a23);
   a74=(a19*a72);
   a13=(a13*a12);
@@ -5476,7 +5531,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04*a74);
   a04=(a23+a04);
   a74=atan2(a16,a04);
-  if (res[1]!=0) res[1][3]=a74;
+  if (hg_res1) hg_res1[3]=a74;
   a13=(a13*a72);
   a71=(a19*a71);
   a13=(a13+a71);
@@ -5485,39 +5540,39 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a16=(a16+a04);
   a16=sqrt(a16);
   a13=atan2(a13,a16);
-  if (res[1]!=0) res[1][4]=a13;
-  if (res[1]!=0) res[1][5]=a07;
+  if (hg_res1) hg_res1[4]=a13;
+  if (hg_res1) hg_res1[5]=a07;
   a02=(a21-a02);
   a16=(a40*a02);
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a16=(a16*a04);
-  a71=arg[1]? arg[1][0] : 0;
+  a71=hg_arg1[0];
   a72=(a15*a71);
   a16=(a16-a72);
   a08=(a21-a08);
   a72=(a40*a08);
-  a12=arg[1]? arg[1][2] : 0;
+  a12=hg_arg1[2];
   a72=(a72*a12);
   a16=(a16+a72);
   a14=(a21-a14);
   a72=(a40*a14);
-  a84=arg[1]? arg[1][3] : 0;
+  a84=hg_arg1[3];
   a72=(a72*a84);
   a16=(a16+a72);
   a72=(a20*a14);
   a48=(a15-a48);
   a85=(a19*a48);
   a72=(a72-a85);
-  a85=arg[1]? arg[1][4] : 0;
+  a85=hg_arg1[4];
   a72=(a72*a85);
   a16=(a16+a72);
   a72=(a05*a24);
   a86=(a23*a22);
   a72=(a72-a86);
-  a86=arg[1]? arg[1][5] : 0;
+  a86=hg_arg1[5];
   a72=(a72*a86);
   a16=(a16+a72);
-  if (res[2]!=0) res[2][0]=a16;
+  if (hg_res2) hg_res2[0]=a16;
   a16=(a51*a71);
   a02=(a39*a02);
   a02=(a02*a04);
@@ -5540,7 +5595,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a08=(a08+a24);
   a08=(a08*a86);
   a16=(a16+a08);
-  if (res[2]!=0) res[2][1]=a16;
+  if (hg_res2) hg_res2[1]=a16;
   a48=(a06*a48);
   a49=(a20*a49);
   a48=(a48-a49);
@@ -5571,7 +5626,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a22=(a22+a50);
   a22=(a22*a86);
   a48=(a48-a22);
-  if (res[2]!=0) res[2][2]=a48;
+  if (hg_res2) hg_res2[2]=a48;
   a06=(a06*a85);
   a48=(a39*a04);
   a22=(a39*a12);
@@ -5581,7 +5636,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06-a48);
   a46=(a46*a86);
   a06=(a06-a46);
-  if (res[2]!=0) res[2][3]=a06;
+  if (hg_res2) hg_res2[3]=a06;
   a04=(a40*a04);
   a12=(a40*a12);
   a04=(a04+a12);
@@ -5591,12 +5646,12 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a04=(a04+a20);
   a05=(a05*a86);
   a04=(a04+a05);
-  if (res[2]!=0) res[2][4]=a04;
+  if (hg_res2) hg_res2[4]=a04;
   a19=(a19*a85);
   a71=(a71+a19);
   a23=(a23*a86);
   a71=(a71+a23);
-  if (res[2]!=0) res[2][5]=a71;
+  if (hg_res2) hg_res2[5]=a71;
   a51=(a51-a28);
   a28=(a38*a51);
   a51=(a51*a28);
@@ -5614,7 +5669,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=sin(a74);
   a74=cos(a74);
   a21=atan2(a21,a74);
-  a74=arg[3]? arg[3][3] : 0;
+  a74=hg_arg3[3];
   a74=(a74*a21);
   a21=(a21*a74);
   a51=(a51+a21);
@@ -5623,7 +5678,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a21=sin(a13);
   a13=cos(a13);
   a21=atan2(a21,a13);
-  a13=arg[3]? arg[3][4] : 0;
+  a13=hg_arg3[4];
   a13=(a13*a21);
   a21=(a21*a13);
   a51=(a51+a21);
@@ -5636,7 +5691,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a17=(a17*a07);
   a51=(a51+a17);
   a51=sqrt(a51);
-  if (res[3]!=0) res[3][0]=a51;
+  if (hg_res3) hg_res3[0]=a51;
   a51=1.0000000000000000e-10;
   a17=0.;
   a26=casadi_fabs(a26);
@@ -5749,10 +5804,10 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a83=(a51<a17);
   a83=(a83?a73:0);
   a26=(a26+a83);
-  if (res[4]!=0) res[4][0]=a26;
+  if (hg_res4) hg_res4[0]=a26;
   a17=(a17<=a51);
   a17=(a17?a73:0);
-  if (res[5]!=0) res[5][0]=a17;
+  if (hg_res5) hg_res5[0]=a17;
   a17=casadi_fabs(a01);
   a73=casadi_fabs(a38);
   a17=casadi_fmax(a17,a73);
@@ -5768,7 +5823,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a01=casadi_fmin(a01,a63);
   a70=(a70/a17);
   a01=casadi_fmin(a01,a70);
-  if (res[6]!=0) res[6][0]=a01;
+  if (hg_res6) hg_res6[0]=a01;
   return 0;
 }
 
@@ -5864,6 +5919,31 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_environment_coordinates_work_bytes(cas
 
 /* ur5_spring_plate_force_control:(q[6],q_dot[6],s[4],s_dot[4],lambda_m[3],env_params[3],s_K_des[3],s_dot_K_des[3],s_ddot_K_des[3],K_P[3x3],K_V[3x3],lambda_A_des,K_FA,lambda_R_des[2],K_FR[2x2],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],a_K_ref[3],lambda_A_ref,s_ddot_D,lambda_R_ref[2],e_K[3],pivot_ratio) */
 static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  const casadi_real* hg_arg13 = arg[13] ? arg[13] : hybridgen_zeros;
+  const casadi_real* hg_arg14 = arg[14] ? arg[14] : hybridgen_zeros;
+  const casadi_real* hg_arg15 = arg[15] ? arg[15] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -5886,10 +5966,10 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a216, a217, a218, a219, a220, a221, a222, a223, a224, a225, a226, a227;
   casadi_real a228, a229, a230, a231, a232, a233;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -5907,7 +5987,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a005=(a002*a014);
-  a015=arg[0]? arg[0][2] : 0;
+  a015=hg_arg0[2];
   a016=sin(a015);
   a017=(a005*a016);
   a015=cos(a015);
@@ -5922,7 +6002,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005*a015);
   a008=(a008*a016);
   a005=(a005-a008);
-  a008=arg[0]? arg[0][3] : 0;
+  a008=hg_arg0[3];
   a022=sin(a008);
   a023=(a003*a022);
   a008=cos(a008);
@@ -5939,7 +6019,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a023);
   a017=(a017*a008);
   a005=(a005-a017);
-  a017=arg[0]? arg[0][4] : 0;
+  a017=hg_arg0[4];
   a023=sin(a017);
   a028=(a005*a023);
   a017=cos(a017);
@@ -5973,7 +6053,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a035-a031);
   a037=(a001*a031);
   a038=3.3821999999999998e-02;
-  a039=arg[0]? arg[0][5] : 0;
+  a039=hg_arg0[5];
   a040=cos(a039);
   a041=(a038*a040);
   a039=sin(a039);
@@ -6427,14 +6507,14 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=(a097/a096);
   a098=(a089*a097);
   a079=(a079-a098);
-  a098=arg[13]? arg[13][0] : 0;
-  a099=arg[14]? arg[14][0] : 0;
-  a100=arg[4]? arg[4][1] : 0;
+  a098=hg_arg13[0];
+  a099=hg_arg14[0];
+  a100=hg_arg4[1];
   a100=(a098-a100);
   a099=(a099*a100);
-  a101=arg[14]? arg[14][2] : 0;
-  a102=arg[13]? arg[13][1] : 0;
-  a103=arg[4]? arg[4][2] : 0;
+  a101=hg_arg14[2];
+  a102=hg_arg13[1];
+  a103=hg_arg4[2];
   a103=(a102-a103);
   a101=(a101*a103);
   a099=(a099+a101);
@@ -6491,9 +6571,9 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112/a096);
   a113=(a089*a112);
   a101=(a101+a113);
-  a113=arg[14]? arg[14][1] : 0;
+  a113=hg_arg14[1];
   a113=(a113*a100);
-  a100=arg[14]? arg[14][3] : 0;
+  a100=hg_arg14[3];
   a100=(a100*a103);
   a113=(a113+a100);
   a102=(a102+a113);
@@ -6568,54 +6648,54 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022/a096);
   a117=(a089*a022);
   a009=(a009-a117);
-  a117=arg[11]? arg[11][0] : 0;
-  a118=arg[12]? arg[12][0] : 0;
-  a119=arg[4]? arg[4][0] : 0;
+  a117=hg_arg11[0];
+  a118=hg_arg12[0];
+  a119=hg_arg4[0];
   a119=(a117-a119);
   a118=(a118*a119);
   a117=(a117+a118);
   a009=(a009*a117);
   a079=(a079-a009);
-  a009=arg[8]? arg[8][1] : 0;
-  a118=arg[9]? arg[9][1] : 0;
-  a119=arg[6]? arg[6][0] : 0;
-  a120=arg[2]? arg[2][1] : 0;
+  a009=hg_arg8[1];
+  a118=hg_arg9[1];
+  a119=hg_arg6[0];
+  a120=hg_arg2[1];
   a119=(a119-a120);
   a118=(a118*a119);
-  a120=arg[9]? arg[9][4] : 0;
-  a121=arg[6]? arg[6][1] : 0;
-  a122=arg[2]? arg[2][2] : 0;
+  a120=hg_arg9[4];
+  a121=hg_arg6[1];
+  a122=hg_arg2[2];
   a121=(a121-a122);
   a120=(a120*a121);
   a118=(a118+a120);
-  a120=arg[9]? arg[9][7] : 0;
-  a122=arg[6]? arg[6][2] : 0;
-  a123=arg[2]? arg[2][3] : 0;
+  a120=hg_arg9[7];
+  a122=hg_arg6[2];
+  a123=hg_arg2[3];
   a122=(a122-a123);
   a120=(a120*a122);
   a118=(a118+a120);
   a009=(a009+a118);
-  a118=arg[10]? arg[10][1] : 0;
-  a120=arg[7]? arg[7][0] : 0;
-  a123=arg[3]? arg[3][1] : 0;
+  a118=hg_arg10[1];
+  a120=hg_arg7[0];
+  a123=hg_arg3[1];
   a120=(a120-a123);
   a118=(a118*a120);
-  a123=arg[10]? arg[10][4] : 0;
-  a124=arg[7]? arg[7][1] : 0;
-  a125=arg[3]? arg[3][2] : 0;
+  a123=hg_arg10[4];
+  a124=hg_arg7[1];
+  a125=hg_arg3[2];
   a124=(a124-a125);
   a123=(a123*a124);
   a118=(a118+a123);
-  a123=arg[10]? arg[10][7] : 0;
-  a125=arg[7]? arg[7][2] : 0;
-  a126=arg[3]? arg[3][3] : 0;
+  a123=hg_arg10[7];
+  a125=hg_arg7[2];
+  a126=hg_arg3[3];
   a125=(a125-a126);
   a123=(a123*a125);
   a118=(a118+a123);
   a009=(a009+a118);
   a079=(a079+a009);
-  a118=arg[1]? arg[1][1] : 0;
-  a123=arg[1]? arg[1][0] : 0;
+  a118=hg_arg1[1];
+  a123=hg_arg1[0];
   a126=(a004*a123);
   a127=(a041*a126);
   a128=(a118*a127);
@@ -6632,7 +6712,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a133=(a126*a118);
   a134=(a064*a133);
   a128=(a128-a134);
-  a134=arg[1]? arg[1][2] : 0;
+  a134=hg_arg1[2];
   a135=(a118+a134);
   a136=2.4171874999999993e-01;
   a137=(a136*a126);
@@ -6693,7 +6773,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=(a026*a138);
   a156=(a008*a153);
   a155=(a155+a156);
-  a156=arg[1]? arg[1][3] : 0;
+  a156=hg_arg1[3];
   a157=(a155*a156);
   a154=(a154-a157);
   a157=(a067*a154);
@@ -6756,7 +6836,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a151=(a172*a156);
   a170=(a170-a151);
   a151=(a017*a170);
-  a176=arg[1]? arg[1][4] : 0;
+  a176=hg_arg1[4];
   a178=(a168*a176);
   a151=(a151+a178);
   a178=(a039*a151);
@@ -6766,7 +6846,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a180=(a172+a176);
   a181=(a039*a180);
   a179=(a179-a181);
-  a181=arg[1]? arg[1][5] : 0;
+  a181=hg_arg1[5];
   a182=(a179*a181);
   a178=(a178+a182);
   a182=(a038*a178);
@@ -7382,22 +7462,22 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a027-a195);
   a027=(a027*a117);
   a221=(a221-a027);
-  a027=arg[8]? arg[8][0] : 0;
-  a195=arg[9]? arg[9][0] : 0;
+  a027=hg_arg8[0];
+  a195=hg_arg9[0];
   a195=(a195*a119);
-  a225=arg[9]? arg[9][3] : 0;
+  a225=hg_arg9[3];
   a225=(a225*a121);
   a195=(a195+a225);
-  a225=arg[9]? arg[9][6] : 0;
+  a225=hg_arg9[6];
   a225=(a225*a122);
   a195=(a195+a225);
   a027=(a027+a195);
-  a195=arg[10]? arg[10][0] : 0;
+  a195=hg_arg10[0];
   a195=(a195*a120);
-  a225=arg[10]? arg[10][3] : 0;
+  a225=hg_arg10[3];
   a225=(a225*a124);
   a195=(a195+a225);
-  a225=arg[10]? arg[10][6] : 0;
+  a225=hg_arg10[6];
   a225=(a225*a125);
   a195=(a195+a225);
   a027=(a027+a195);
@@ -7505,7 +7585,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a205=casadi_sq(a022);
   a208=(a208+a205);
   a205=-1.;
-  a202=arg[5]? arg[5][0] : 0;
+  a202=hg_arg5[0];
   a204=casadi_fmax(a202,a073);
   a204=sqrt(a204);
   a205=(a205/a204);
@@ -7513,11 +7593,11 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a205=(a208-a205);
   a192=(a205*a117);
   a212=(a212-a192);
-  a192=arg[5]? arg[5][1] : 0;
-  a151=arg[3]? arg[3][0] : 0;
+  a192=hg_arg5[1];
+  a151=hg_arg3[0];
   a192=(a192*a151);
-  a151=arg[5]? arg[5][2] : 0;
-  a180=arg[2]? arg[2][0] : 0;
+  a151=hg_arg5[2];
+  a180=hg_arg2[0];
   a151=(a151*a180);
   a192=(a192+a151);
   a151=(a192/a204);
@@ -7867,22 +7947,22 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a127+a066);
   a145=(a145*a117);
   a127=(a127-a145);
-  a145=arg[8]? arg[8][2] : 0;
-  a066=arg[9]? arg[9][2] : 0;
+  a145=hg_arg8[2];
+  a066=hg_arg9[2];
   a066=(a066*a119);
-  a199=arg[9]? arg[9][5] : 0;
+  a199=hg_arg9[5];
   a199=(a199*a121);
   a066=(a066+a199);
-  a199=arg[9]? arg[9][8] : 0;
+  a199=hg_arg9[8];
   a199=(a199*a122);
   a066=(a066+a199);
   a145=(a145+a066);
-  a066=arg[10]? arg[10][2] : 0;
+  a066=hg_arg10[2];
   a066=(a066*a120);
-  a120=arg[10]? arg[10][5] : 0;
+  a120=hg_arg10[5];
   a120=(a120*a124);
   a066=(a066+a120);
-  a120=arg[10]? arg[10][8] : 0;
+  a120=hg_arg10[8];
   a120=(a120*a125);
   a066=(a066+a120);
   a145=(a145+a066);
@@ -7965,16 +8045,16 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a162=(a162+a231);
   a079=(a079-a162);
   a079=(a079/a206);
-  a162=arg[15]? arg[15][0] : 0;
+  a162=hg_arg15[0];
   a231=(a162/a074);
   a051=(a051*a231);
-  a193=arg[15]? arg[15][1] : 0;
+  a193=hg_arg15[1];
   a056=(a056*a231);
   a056=(a193-a056);
   a056=(a056/a061);
   a053=(a053*a056);
   a051=(a051+a053);
-  a053=arg[15]? arg[15][2] : 0;
+  a053=hg_arg15[2];
   a063=(a063*a231);
   a068=(a068*a056);
   a063=(a063+a068);
@@ -7982,7 +8062,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a063/a076);
   a060=(a060*a063);
   a051=(a051+a060);
-  a060=arg[15]? arg[15][3] : 0;
+  a060=hg_arg15[3];
   a080=(a080*a231);
   a045=(a045*a056);
   a080=(a080+a045);
@@ -7992,7 +8072,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=(a080/a081);
   a052=(a052*a080);
   a051=(a051+a052);
-  a052=arg[15]? arg[15][4] : 0;
+  a052=hg_arg15[4];
   a070=(a070*a231);
   a083=(a083*a056);
   a070=(a070+a083);
@@ -8004,7 +8084,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a070/a086);
   a048=(a048*a070);
   a051=(a051+a048);
-  a048=arg[15]? arg[15][5] : 0;
+  a048=hg_arg15[5];
   a091=(a091*a231);
   a092=(a092*a056);
   a091=(a091+a092);
@@ -8158,7 +8238,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a127=(a127-a231);
   a029=(a029+a127);
   a029=(a029+a162);
-  if (res[0]!=0) res[0][0]=a029;
+  if (hg_res0) hg_res0[0]=a029;
   a030=(a030*a221);
   a062=(a062*a206);
   a030=(a030+a062);
@@ -8172,7 +8252,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a143);
   a030=(a030+a002);
   a030=(a030+a193);
-  if (res[0]!=0) res[0][1]=a030;
+  if (hg_res0) hg_res0[1]=a030;
   a031=(a031*a221);
   a037=(a037*a206);
   a031=(a031+a037);
@@ -8181,7 +8261,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031-a001);
   a031=(a031+a002);
   a031=(a031+a053);
-  if (res[0]!=0) res[0][2]=a031;
+  if (hg_res0) hg_res0[2]=a031;
   a188=(a188*a221);
   a006=(a006*a206);
   a188=(a188+a006);
@@ -8190,7 +8270,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a188=(a188-a001);
   a188=(a188+a002);
   a188=(a188+a060);
-  if (res[0]!=0) res[0][3]=a188;
+  if (hg_res0) hg_res0[3]=a188;
   a035=(a035*a221);
   a082=(a082*a206);
   a035=(a035+a082);
@@ -8203,7 +8283,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033*a127);
   a035=(a035+a033);
   a035=(a035+a052);
-  if (res[0]!=0) res[0][4]=a035;
+  if (hg_res0) hg_res0[4]=a035;
   a036=(a036*a221);
   a088=(a088*a206);
   a036=(a036+a088);
@@ -8216,13 +8296,13 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032*a127);
   a036=(a036+a032);
   a036=(a036+a048);
-  if (res[0]!=0) res[0][5]=a036;
-  if (res[1]!=0) res[1][0]=a029;
-  if (res[1]!=0) res[1][1]=a030;
-  if (res[1]!=0) res[1][2]=a031;
-  if (res[1]!=0) res[1][3]=a188;
-  if (res[1]!=0) res[1][4]=a035;
-  if (res[1]!=0) res[1][5]=a036;
+  if (hg_res0) hg_res0[5]=a036;
+  if (hg_res1) hg_res1[0]=a029;
+  if (hg_res1) hg_res1[1]=a030;
+  if (hg_res1) hg_res1[2]=a031;
+  if (hg_res1) hg_res1[3]=a188;
+  if (hg_res1) hg_res1[4]=a035;
+  if (hg_res1) hg_res1[5]=a036;
   a036=(a015*a197);
   a035=(a016*a198);
   a036=(a036-a035);
@@ -8328,7 +8408,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a123);
   a040=(a040+a011);
   a040=(-a040);
-  if (res[2]!=0) res[2][0]=a040;
+  if (hg_res2) hg_res2[0]=a040;
   a017=(a017*a021);
   a023=(a023*a058);
   a017=(a017-a023);
@@ -8344,36 +8424,36 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=7.9317791664200868e+01;
   a015=(a015*a118);
   a000=(a000-a015);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a134);
   a013=(a013-a000);
-  if (res[2]!=0) res[2][2]=a013;
+  if (hg_res2) hg_res2[2]=a013;
   a013=4.8233061875030003e+00;
   a013=(a013*a156);
   a017=(a017-a013);
-  if (res[2]!=0) res[2][3]=a017;
+  if (hg_res2) hg_res2[3]=a017;
   a017=5.0648400000000002e+00;
   a017=(a017*a176);
   a017=(-a017);
-  if (res[2]!=0) res[2][4]=a017;
+  if (hg_res2) hg_res2[4]=a017;
   a017=3.4272946290799999e-01;
   a017=(a017*a181);
   a017=(-a017);
-  if (res[2]!=0) res[2][5]=a017;
-  if (res[3]!=0) res[3][0]=a027;
-  if (res[3]!=0) res[3][1]=a009;
-  if (res[3]!=0) res[3][2]=a145;
-  if (res[4]!=0) res[4][0]=a117;
+  if (hg_res2) hg_res2[5]=a017;
+  if (hg_res3) hg_res3[0]=a027;
+  if (hg_res3) hg_res3[1]=a009;
+  if (hg_res3) hg_res3[2]=a145;
+  if (hg_res4) hg_res4[0]=a117;
   a117=(a117-a192);
   a117=(a117/a204);
   a117=(a117/a204);
-  if (res[5]!=0) res[5][0]=a117;
-  if (res[6]!=0) res[6][0]=a098;
-  if (res[6]!=0) res[6][1]=a102;
-  if (res[7]!=0) res[7][0]=a119;
-  if (res[7]!=0) res[7][1]=a121;
-  if (res[7]!=0) res[7][2]=a122;
+  if (hg_res5) hg_res5[0]=a117;
+  if (hg_res6) hg_res6[0]=a098;
+  if (hg_res6) hg_res6[1]=a102;
+  if (hg_res7) hg_res7[0]=a119;
+  if (hg_res7) hg_res7[1]=a121;
+  if (hg_res7) hg_res7[2]=a122;
   a122=casadi_fabs(a065);
   a072=casadi_fabs(a072);
   a122=casadi_fmax(a122,a072);
@@ -8452,7 +8532,7 @@ static int casadi_f5(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a150=(a150/a154);
   a195=casadi_fmin(a195,a150);
   a065=casadi_fmin(a065,a195);
-  if (res[8]!=0) res[8][0]=a065;
+  if (hg_res8) hg_res8[0]=a065;
   return 0;
 }
 
@@ -8576,19 +8656,22 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_force_control_work_bytes(casadi_int *s
 
 /* ur5_spring_plate_force_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -8613,11 +8696,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -8721,11 +8804,11 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -8740,30 +8823,30 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -8843,6 +8926,35 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_force_control_safe_work_bytes(casadi_i
 
 /* ur5_spring_plate_motion_control:(q[6],q_dot[6],s[4],s_dot[4],lambda_m[3],env_params[3],s_D_des,s_dot_D_des,s_ddot_D_des,K_PD,K_VD,s_K_des[3],s_dot_K_des[3],s_ddot_K_des[3],K_P[3x3],K_V[3x3],lambda_R_des[2],K_FR[2x2],tau_0[6])->(tau[6],tau_unsaturated[6],tau_safe[6],a_D_ref,a_K_ref[3],lambda_R_ref[2],lambda_A,e_D,e_K[3],pivot_ratio) */
 static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  const casadi_real* hg_arg2 = arg[2] ? arg[2] : hybridgen_zeros;
+  const casadi_real* hg_arg3 = arg[3] ? arg[3] : hybridgen_zeros;
+  const casadi_real* hg_arg4 = arg[4] ? arg[4] : hybridgen_zeros;
+  const casadi_real* hg_arg5 = arg[5] ? arg[5] : hybridgen_zeros;
+  const casadi_real* hg_arg6 = arg[6] ? arg[6] : hybridgen_zeros;
+  const casadi_real* hg_arg7 = arg[7] ? arg[7] : hybridgen_zeros;
+  const casadi_real* hg_arg8 = arg[8] ? arg[8] : hybridgen_zeros;
+  const casadi_real* hg_arg9 = arg[9] ? arg[9] : hybridgen_zeros;
+  const casadi_real* hg_arg10 = arg[10] ? arg[10] : hybridgen_zeros;
+  const casadi_real* hg_arg11 = arg[11] ? arg[11] : hybridgen_zeros;
+  const casadi_real* hg_arg12 = arg[12] ? arg[12] : hybridgen_zeros;
+  const casadi_real* hg_arg13 = arg[13] ? arg[13] : hybridgen_zeros;
+  const casadi_real* hg_arg14 = arg[14] ? arg[14] : hybridgen_zeros;
+  const casadi_real* hg_arg15 = arg[15] ? arg[15] : hybridgen_zeros;
+  const casadi_real* hg_arg16 = arg[16] ? arg[16] : hybridgen_zeros;
+  const casadi_real* hg_arg17 = arg[17] ? arg[17] : hybridgen_zeros;
+  const casadi_real* hg_arg18 = arg[18] ? arg[18] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
+  casadi_real* hg_res1 = res[1];
+  casadi_real* hg_res2 = res[2];
+  casadi_real* hg_res3 = res[3];
+  casadi_real* hg_res4 = res[4];
+  casadi_real* hg_res5 = res[5];
+  casadi_real* hg_res6 = res[6];
+  casadi_real* hg_res7 = res[7];
+  casadi_real* hg_res8 = res[8];
+  casadi_real* hg_res9 = res[9];
   (void)iw; (void)w; (void)mem;
   casadi_real a000, a001, a002, a003, a004, a005, a006, a007, a008, a009, a010, a011;
   casadi_real a012, a013, a014, a015, a016, a017, a018, a019, a020, a021, a022, a023;
@@ -8865,10 +8977,10 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a216, a217, a218, a219, a220, a221, a222, a223, a224, a225, a226, a227;
   casadi_real a228, a229, a230, a231, a232, a233, a234, a235, a236, a237;
   a000=4.2499999999999999e-01;
-  a001=arg[0]? arg[0][0] : 0;
+  a001=hg_arg0[0];
   a002=cos(a001);
   a003=4.8966386501092529e-12;
-  a004=arg[0]? arg[0][1] : 0;
+  a004=hg_arg0[1];
   a005=sin(a004);
   a006=(a003*a005);
   a004=cos(a004);
@@ -8886,7 +8998,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a014=(a003*a004);
   a014=(a014-a005);
   a005=(a002*a014);
-  a015=arg[0]? arg[0][2] : 0;
+  a015=hg_arg0[2];
   a016=sin(a015);
   a017=(a005*a016);
   a015=cos(a015);
@@ -8901,7 +9013,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a005=(a005*a015);
   a008=(a008*a016);
   a005=(a005-a008);
-  a008=arg[0]? arg[0][3] : 0;
+  a008=hg_arg0[3];
   a022=sin(a008);
   a023=(a003*a022);
   a008=cos(a008);
@@ -8918,7 +9030,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a008=(a008+a023);
   a017=(a017*a008);
   a005=(a005-a017);
-  a017=arg[0]? arg[0][4] : 0;
+  a017=hg_arg0[4];
   a023=sin(a017);
   a028=(a005*a023);
   a017=cos(a017);
@@ -8952,7 +9064,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a035-a031);
   a037=(a001*a031);
   a038=3.3821999999999998e-02;
-  a039=arg[0]? arg[0][5] : 0;
+  a039=hg_arg0[5];
   a040=cos(a039);
   a041=(a038*a040);
   a039=sin(a039);
@@ -9406,14 +9518,14 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a097=(a097/a096);
   a098=(a089*a097);
   a079=(a079-a098);
-  a098=arg[16]? arg[16][0] : 0;
-  a099=arg[17]? arg[17][0] : 0;
-  a100=arg[4]? arg[4][1] : 0;
+  a098=hg_arg16[0];
+  a099=hg_arg17[0];
+  a100=hg_arg4[1];
   a100=(a098-a100);
   a099=(a099*a100);
-  a101=arg[17]? arg[17][2] : 0;
-  a102=arg[16]? arg[16][1] : 0;
-  a103=arg[4]? arg[4][2] : 0;
+  a101=hg_arg17[2];
+  a102=hg_arg16[1];
+  a103=hg_arg4[2];
   a103=(a102-a103);
   a101=(a101*a103);
   a099=(a099+a101);
@@ -9470,9 +9582,9 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a112=(a112/a096);
   a113=(a089*a112);
   a101=(a101+a113);
-  a113=arg[17]? arg[17][1] : 0;
+  a113=hg_arg17[1];
   a113=(a113*a100);
-  a100=arg[17]? arg[17][3] : 0;
+  a100=hg_arg17[3];
   a100=(a100*a103);
   a113=(a113+a100);
   a102=(a102+a113);
@@ -9547,69 +9659,69 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022/a096);
   a117=(a089*a022);
   a009=(a009-a117);
-  a117=arg[5]? arg[5][0] : 0;
+  a117=hg_arg5[0];
   a118=(a009*a117);
-  a119=arg[8]? arg[8][0] : 0;
-  a120=arg[9]? arg[9][0] : 0;
-  a121=arg[6]? arg[6][0] : 0;
-  a122=arg[2]? arg[2][0] : 0;
+  a119=hg_arg8[0];
+  a120=hg_arg9[0];
+  a121=hg_arg6[0];
+  a122=hg_arg2[0];
   a121=(a121-a122);
   a120=(a120*a121);
   a119=(a119+a120);
-  a120=arg[10]? arg[10][0] : 0;
-  a123=arg[7]? arg[7][0] : 0;
-  a124=arg[3]? arg[3][0] : 0;
+  a120=hg_arg10[0];
+  a123=hg_arg7[0];
+  a124=hg_arg3[0];
   a123=(a123-a124);
   a120=(a120*a123);
   a119=(a119+a120);
   a118=(a118*a119);
   a079=(a079-a118);
-  a118=arg[13]? arg[13][1] : 0;
-  a120=arg[14]? arg[14][1] : 0;
-  a123=arg[11]? arg[11][0] : 0;
-  a125=arg[2]? arg[2][1] : 0;
+  a118=hg_arg13[1];
+  a120=hg_arg14[1];
+  a123=hg_arg11[0];
+  a125=hg_arg2[1];
   a123=(a123-a125);
   a120=(a120*a123);
-  a125=arg[14]? arg[14][4] : 0;
-  a126=arg[11]? arg[11][1] : 0;
-  a127=arg[2]? arg[2][2] : 0;
+  a125=hg_arg14[4];
+  a126=hg_arg11[1];
+  a127=hg_arg2[2];
   a126=(a126-a127);
   a125=(a125*a126);
   a120=(a120+a125);
-  a125=arg[14]? arg[14][7] : 0;
-  a127=arg[11]? arg[11][2] : 0;
-  a128=arg[2]? arg[2][3] : 0;
+  a125=hg_arg14[7];
+  a127=hg_arg11[2];
+  a128=hg_arg2[3];
   a127=(a127-a128);
   a125=(a125*a127);
   a120=(a120+a125);
   a118=(a118+a120);
-  a120=arg[15]? arg[15][1] : 0;
-  a125=arg[12]? arg[12][0] : 0;
-  a128=arg[3]? arg[3][1] : 0;
+  a120=hg_arg15[1];
+  a125=hg_arg12[0];
+  a128=hg_arg3[1];
   a125=(a125-a128);
   a120=(a120*a125);
-  a128=arg[15]? arg[15][4] : 0;
-  a129=arg[12]? arg[12][1] : 0;
-  a130=arg[3]? arg[3][2] : 0;
+  a128=hg_arg15[4];
+  a129=hg_arg12[1];
+  a130=hg_arg3[2];
   a129=(a129-a130);
   a128=(a128*a129);
   a120=(a120+a128);
-  a128=arg[15]? arg[15][7] : 0;
-  a130=arg[12]? arg[12][2] : 0;
-  a131=arg[3]? arg[3][3] : 0;
+  a128=hg_arg15[7];
+  a130=hg_arg12[2];
+  a131=hg_arg3[3];
   a130=(a130-a131);
   a128=(a128*a130);
   a120=(a120+a128);
   a118=(a118+a120);
   a079=(a079+a118);
-  a120=arg[5]? arg[5][1] : 0;
+  a120=hg_arg5[1];
   a120=(a120*a124);
-  a124=arg[5]? arg[5][2] : 0;
+  a124=hg_arg5[2];
   a124=(a124*a122);
   a120=(a120+a124);
   a009=(a009*a120);
-  a124=arg[1]? arg[1][1] : 0;
-  a122=arg[1]? arg[1][0] : 0;
+  a124=hg_arg1[1];
+  a122=hg_arg1[0];
   a128=(a004*a122);
   a131=(a041*a128);
   a132=(a124*a131);
@@ -9626,7 +9738,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a137=(a128*a124);
   a138=(a064*a137);
   a132=(a132-a138);
-  a138=arg[1]? arg[1][2] : 0;
+  a138=hg_arg1[2];
   a139=(a124+a138);
   a140=2.4171874999999993e-01;
   a141=(a140*a128);
@@ -9687,7 +9799,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a159=(a026*a142);
   a160=(a008*a157);
   a159=(a159+a160);
-  a160=arg[1]? arg[1][3] : 0;
+  a160=hg_arg1[3];
   a161=(a159*a160);
   a158=(a158-a161);
   a161=(a067*a158);
@@ -9750,7 +9862,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a155=(a176*a160);
   a174=(a174-a155);
   a155=(a017*a174);
-  a180=arg[1]? arg[1][4] : 0;
+  a180=hg_arg1[4];
   a182=(a172*a180);
   a155=(a155+a182);
   a182=(a039*a155);
@@ -9760,7 +9872,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a184=(a176+a180);
   a185=(a039*a184);
   a183=(a183-a185);
-  a185=arg[1]? arg[1][5] : 0;
+  a185=hg_arg1[5];
   a186=(a183*a185);
   a182=(a182+a186);
   a186=(a038*a182);
@@ -10378,22 +10490,22 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a027=(a225*a117);
   a027=(a027*a119);
   a187=(a187-a027);
-  a027=arg[13]? arg[13][0] : 0;
-  a199=arg[14]? arg[14][0] : 0;
+  a027=hg_arg13[0];
+  a199=hg_arg14[0];
   a199=(a199*a123);
-  a229=arg[14]? arg[14][3] : 0;
+  a229=hg_arg14[3];
   a229=(a229*a126);
   a199=(a199+a229);
-  a229=arg[14]? arg[14][6] : 0;
+  a229=hg_arg14[6];
   a229=(a229*a127);
   a199=(a199+a229);
   a027=(a027+a199);
-  a199=arg[15]? arg[15][0] : 0;
+  a199=hg_arg15[0];
   a199=(a199*a125);
-  a229=arg[15]? arg[15][3] : 0;
+  a229=hg_arg15[3];
   a229=(a229*a129);
   a199=(a199+a229);
-  a229=arg[15]? arg[15][6] : 0;
+  a229=hg_arg15[6];
   a229=(a229*a130);
   a199=(a199+a229);
   a027=(a027+a199);
@@ -10860,22 +10972,22 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a154=(a128*a117);
   a154=(a154*a119);
   a135=(a135-a154);
-  a154=arg[13]? arg[13][2] : 0;
-  a149=arg[14]? arg[14][2] : 0;
+  a154=hg_arg13[2];
+  a149=hg_arg14[2];
   a149=(a149*a123);
-  a143=arg[14]? arg[14][5] : 0;
+  a143=hg_arg14[5];
   a143=(a143*a126);
   a149=(a149+a143);
-  a143=arg[14]? arg[14][8] : 0;
+  a143=hg_arg14[8];
   a143=(a143*a127);
   a149=(a149+a143);
   a154=(a154+a149);
-  a149=arg[15]? arg[15][2] : 0;
+  a149=hg_arg15[2];
   a149=(a149*a125);
-  a125=arg[15]? arg[15][5] : 0;
+  a125=hg_arg15[5];
   a125=(a125*a129);
   a149=(a149+a125);
-  a125=arg[15]? arg[15][8] : 0;
+  a125=hg_arg15[8];
   a125=(a125*a130);
   a149=(a149+a125);
   a154=(a154+a149);
@@ -10960,16 +11072,16 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a034=(a034+a208);
   a079=(a079-a034);
   a079=(a079/a137);
-  a034=arg[18]? arg[18][0] : 0;
+  a034=hg_arg18[0];
   a208=(a034/a074);
   a051=(a051*a208);
-  a171=arg[18]? arg[18][1] : 0;
+  a171=hg_arg18[1];
   a056=(a056*a208);
   a056=(a171-a056);
   a056=(a056/a061);
   a053=(a053*a056);
   a051=(a051+a053);
-  a053=arg[18]? arg[18][2] : 0;
+  a053=hg_arg18[2];
   a063=(a063*a208);
   a068=(a068*a056);
   a063=(a063+a068);
@@ -10977,7 +11089,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a063=(a063/a076);
   a060=(a060*a063);
   a051=(a051+a060);
-  a060=arg[18]? arg[18][3] : 0;
+  a060=hg_arg18[3];
   a080=(a080*a208);
   a045=(a045*a056);
   a080=(a080+a045);
@@ -10987,7 +11099,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a080=(a080/a081);
   a052=(a052*a080);
   a051=(a051+a052);
-  a052=arg[18]? arg[18][4] : 0;
+  a052=hg_arg18[4];
   a070=(a070*a208);
   a083=(a083*a056);
   a070=(a070+a083);
@@ -10999,7 +11111,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a070=(a070/a086);
   a048=(a048*a070);
   a051=(a051+a048);
-  a048=arg[18]? arg[18][5] : 0;
+  a048=hg_arg18[5];
   a091=(a091*a208);
   a092=(a092*a056);
   a091=(a091+a092);
@@ -11153,7 +11265,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a135=(a135-a208);
   a029=(a029+a135);
   a029=(a029+a034);
-  if (res[0]!=0) res[0][0]=a029;
+  if (hg_res0) hg_res0[0]=a029;
   a030=(a030*a187);
   a062=(a062*a137);
   a030=(a030+a062);
@@ -11167,7 +11279,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a002=(a002*a163);
   a030=(a030+a002);
   a030=(a030+a171);
-  if (res[0]!=0) res[0][1]=a030;
+  if (hg_res0) hg_res0[1]=a030;
   a031=(a031*a187);
   a037=(a037*a137);
   a031=(a031+a037);
@@ -11176,7 +11288,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a031=(a031-a001);
   a031=(a031+a002);
   a031=(a031+a053);
-  if (res[0]!=0) res[0][2]=a031;
+  if (hg_res0) hg_res0[2]=a031;
   a227=(a227*a187);
   a006=(a006*a137);
   a227=(a227+a006);
@@ -11185,7 +11297,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a227=(a227-a001);
   a227=(a227+a002);
   a227=(a227+a060);
-  if (res[0]!=0) res[0][3]=a227;
+  if (hg_res0) hg_res0[3]=a227;
   a035=(a035*a187);
   a082=(a082*a137);
   a035=(a035+a082);
@@ -11198,7 +11310,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a033=(a033*a135);
   a035=(a035+a033);
   a035=(a035+a052);
-  if (res[0]!=0) res[0][4]=a035;
+  if (hg_res0) hg_res0[4]=a035;
   a036=(a036*a187);
   a088=(a088*a137);
   a036=(a036+a088);
@@ -11211,13 +11323,13 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a032=(a032*a135);
   a036=(a036+a032);
   a036=(a036+a048);
-  if (res[0]!=0) res[0][5]=a036;
-  if (res[1]!=0) res[1][0]=a029;
-  if (res[1]!=0) res[1][1]=a030;
-  if (res[1]!=0) res[1][2]=a031;
-  if (res[1]!=0) res[1][3]=a227;
-  if (res[1]!=0) res[1][4]=a035;
-  if (res[1]!=0) res[1][5]=a036;
+  if (hg_res0) hg_res0[5]=a036;
+  if (hg_res1) hg_res1[0]=a029;
+  if (hg_res1) hg_res1[1]=a030;
+  if (hg_res1) hg_res1[2]=a031;
+  if (hg_res1) hg_res1[3]=a227;
+  if (hg_res1) hg_res1[4]=a035;
+  if (hg_res1) hg_res1[5]=a036;
   a036=(a015*a201);
   a035=(a016*a202);
   a036=(a036-a035);
@@ -11323,7 +11435,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a011=(a011*a122);
   a040=(a040+a011);
   a040=(-a040);
-  if (res[2]!=0) res[2][0]=a040;
+  if (hg_res2) hg_res2[0]=a040;
   a017=(a017*a021);
   a023=(a023*a058);
   a017=(a017-a023);
@@ -11339,36 +11451,36 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a015=7.9317791664200868e+01;
   a015=(a015*a124);
   a000=(a000-a015);
-  if (res[2]!=0) res[2][1]=a000;
+  if (hg_res2) hg_res2[1]=a000;
   a000=1.6736345220999361e+01;
   a000=(a000*a138);
   a013=(a013-a000);
-  if (res[2]!=0) res[2][2]=a013;
+  if (hg_res2) hg_res2[2]=a013;
   a013=4.8233061875030003e+00;
   a013=(a013*a160);
   a017=(a017-a013);
-  if (res[2]!=0) res[2][3]=a017;
+  if (hg_res2) hg_res2[3]=a017;
   a017=5.0648400000000002e+00;
   a017=(a017*a180);
   a017=(-a017);
-  if (res[2]!=0) res[2][4]=a017;
+  if (hg_res2) hg_res2[4]=a017;
   a017=3.4272946290799999e-01;
   a017=(a017*a185);
   a017=(-a017);
-  if (res[2]!=0) res[2][5]=a017;
-  if (res[3]!=0) res[3][0]=a119;
-  if (res[4]!=0) res[4][0]=a027;
-  if (res[4]!=0) res[4][1]=a118;
-  if (res[4]!=0) res[4][2]=a154;
-  if (res[5]!=0) res[5][0]=a098;
-  if (res[5]!=0) res[5][1]=a102;
+  if (hg_res2) hg_res2[5]=a017;
+  if (hg_res3) hg_res3[0]=a119;
+  if (hg_res4) hg_res4[0]=a027;
+  if (hg_res4) hg_res4[1]=a118;
+  if (hg_res4) hg_res4[2]=a154;
+  if (hg_res5) hg_res5[0]=a098;
+  if (hg_res5) hg_res5[1]=a102;
   a119=(a117*a119);
   a120=(a120+a119);
-  if (res[6]!=0) res[6][0]=a120;
-  if (res[7]!=0) res[7][0]=a121;
-  if (res[8]!=0) res[8][0]=a123;
-  if (res[8]!=0) res[8][1]=a126;
-  if (res[8]!=0) res[8][2]=a127;
+  if (hg_res6) hg_res6[0]=a120;
+  if (hg_res7) hg_res7[0]=a121;
+  if (hg_res8) hg_res8[0]=a123;
+  if (hg_res8) hg_res8[1]=a126;
+  if (hg_res8) hg_res8[2]=a127;
   a127=casadi_fabs(a065);
   a072=casadi_fabs(a072);
   a127=casadi_fmax(a127,a072);
@@ -11452,7 +11564,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a235=(a235/a217);
   a127=casadi_fmin(a127,a235);
   a065=casadi_fmin(a065,a127);
-  if (res[9]!=0) res[9][0]=a065;
+  if (hg_res9) hg_res9[0]=a065;
   return 0;
 }
 
@@ -11584,19 +11696,22 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_motion_control_work_bytes(casadi_int *
 
 /* ur5_spring_plate_motion_control_safe:(q[6],q_dot[6])->(tau_safe[6]) */
 static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  const casadi_real* hg_arg0 = arg[0] ? arg[0] : hybridgen_zeros;
+  const casadi_real* hg_arg1 = arg[1] ? arg[1] : hybridgen_zeros;
+  casadi_real* hg_res0 = res[0];
   (void)iw; (void)w; (void)mem;
   casadi_real a00, a01, a02, a03, a04, a05, a06, a07, a08, a09, a10, a11;
   casadi_real a12, a13, a14, a15, a16, a17, a18, a19, a20, a21, a22, a23;
   casadi_real a24, a25, a26, a27, a28;
-  a00=arg[0]? arg[0][1] : 0;
+  a00=hg_arg0[1];
   a01=cos(a00);
   a02=4.8966386501092529e-12;
   a00=sin(a00);
   a03=(a02*a00);
   a04=(a01+a03);
-  a05=arg[0]? arg[0][2] : 0;
+  a05=hg_arg0[2];
   a06=cos(a05);
-  a07=arg[0]? arg[0][3] : 0;
+  a07=hg_arg0[3];
   a08=cos(a07);
   a09=(a02*a08);
   a07=sin(a07);
@@ -11621,11 +11736,11 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a00=(a07*a12);
   a15=(a15-a00);
   a00=(a11*a15);
-  a16=arg[0]? arg[0][5] : 0;
+  a16=hg_arg0[5];
   a17=sin(a16);
   a18=1.8790000000000001e-01;
   a16=cos(a16);
-  a19=arg[0]? arg[0][4] : 0;
+  a19=hg_arg0[4];
   a20=cos(a19);
   a21=(a09*a12);
   a08=(a08+a02);
@@ -11729,11 +11844,11 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a27=(a27*a05);
   a16=(a16+a27);
   a27=8.7532273725555712e+01;
-  a05=arg[1]? arg[1][0] : 0;
+  a05=hg_arg1[0];
   a27=(a27*a05);
   a16=(a16+a27);
   a16=(-a16);
-  if (res[0]!=0) res[0][0]=a16;
+  if (hg_res0) hg_res0[0]=a16;
   a20=(a20*a28);
   a19=(a19*a25);
   a20=(a20-a19);
@@ -11748,30 +11863,30 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a06=(a06*a04);
   a00=(a00-a06);
   a06=7.9317791664200868e+01;
-  a04=arg[1]? arg[1][1] : 0;
+  a04=hg_arg1[1];
   a06=(a06*a04);
   a00=(a00-a06);
-  if (res[0]!=0) res[0][1]=a00;
+  if (hg_res0) hg_res0[1]=a00;
   a00=1.6736345220999361e+01;
-  a06=arg[1]? arg[1][2] : 0;
+  a06=hg_arg1[2];
   a00=(a00*a06);
   a18=(a18-a00);
-  if (res[0]!=0) res[0][2]=a18;
+  if (hg_res0) hg_res0[2]=a18;
   a18=4.8233061875030003e+00;
-  a00=arg[1]? arg[1][3] : 0;
+  a00=hg_arg1[3];
   a18=(a18*a00);
   a20=(a20-a18);
-  if (res[0]!=0) res[0][3]=a20;
+  if (hg_res0) hg_res0[3]=a20;
   a20=5.0648400000000002e+00;
-  a18=arg[1]? arg[1][4] : 0;
+  a18=hg_arg1[4];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][4]=a20;
+  if (hg_res0) hg_res0[4]=a20;
   a20=3.4272946290799999e-01;
-  a18=arg[1]? arg[1][5] : 0;
+  a18=hg_arg1[5];
   a20=(a20*a18);
   a20=(-a20);
-  if (res[0]!=0) res[0][5]=a20;
+  if (hg_res0) hg_res0[5]=a20;
   return 0;
 }
 
@@ -11856,6 +11971,9 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_motion_control_safe_work_bytes(casadi_
 
 #include "ur5_spring_plate.h"
 
+#include <stdint.h>
+#include <string.h>
+
 /* ---- hybridgen typed interface ---- */
 /* Floating-point modes that break the NaN/Inf guards below (x * 0 sums, !(d > 0) tests) are
    refused at compile time, by the macros gcc and clang predefine for them (checked with
@@ -11902,22 +12020,67 @@ CASADI_SYMBOL_EXPORT int ur5_spring_plate_motion_control_safe_work_bytes(casadi_
 #pragma clang diagnostic pop
 #endif
 
-/* 1 if x[0..n) are all finite: x * 0 is 0 for a finite x and NaN for Inf or NaN;
-   two branch-free sums instead of one test and branch per entry. */
-static int ur5_spring_plate_finite(const casadi_real* x, int n) {
+/* The typed checks read the bits of an entry: an unsigned integer as wide as casadi_real
+   (uint32_t in the single-precision build), asserted below. */
+#if defined(HYBRIDGEN_SINGLE_PRECISION)
+typedef uint32_t ur5_spring_plate_bits;
+#else
+typedef uint64_t ur5_spring_plate_bits;
+#endif
+typedef char ur5_spring_plate_bits_match[sizeof(ur5_spring_plate_bits) == sizeof(casadi_real) ? 1 : -1];
+
+/* 1 if the n entries of casadi_real at p are all finite: x * 0 is 0 for a finite x and NaN for
+   Inf or NaN; two branch-free sums. p is an array, or a whole _in/_out struct (arrays of
+   casadi_real only, no padding: asserted per struct below), read through unsigned char as C
+   allows for any object. */
+static int ur5_spring_plate_finite(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
   int k;
-  casadi_real s0 = 0, s1 = 0;
-  for (k = 0; k + 1 < n; k += 2) { s0 += x[k] * 0; s1 += x[k + 1] * 0; }
-  if (k < n) s0 += x[k] * 0;
+  casadi_real x, y, s0 = 0, s1 = 0;
+  for (k = 0; k + 1 < n; k += 2) {
+    memcpy(&x, b + (size_t)k * sizeof x, sizeof x);
+    memcpy(&y, b + (size_t)(k + 1) * sizeof y, sizeof y);
+    s0 += x * 0;
+    s1 += y * 0;
+  }
+  if (k < n) { memcpy(&x, b + (size_t)k * sizeof x, sizeof x); s0 += x * 0; }
   return s0 + s1 == 0;
 }
 
-/* 1 if some entry of x[0..n) is non-zero and below UR5_SPRING_PLATE_TINY_INPUT in magnitude (a subnormal
-   among them). */
-static int ur5_spring_plate_tiny(const casadi_real* x, int n) {
-  int k, any = 0;
-  for (k = 0; k < n; ++k) any |= x[k] != 0 && fabs(x[k]) < UR5_SPRING_PLATE_TINY_INPUT;
-  return any;
+/* One entry of ur5_spring_plate_scan: m = its bits with the sign shifted out, so that magnitudes
+   order as unsigned integers (0 is 0; Inf and NaN, the all-ones exponent, are the largest);
+   hi keeps the largest m, lo the smallest m - 1 (m = 0 wraps to the largest value). */
+static void ur5_spring_plate_scan1(const unsigned char* b, ur5_spring_plate_bits* hi, ur5_spring_plate_bits* lo) {
+  ur5_spring_plate_bits m;
+  memcpy(&m, b, sizeof m);
+  m = (ur5_spring_plate_bits)(m << 1);
+  *hi = *hi > m ? *hi : m;
+  m = (ur5_spring_plate_bits)(m - 1);
+  *lo = *lo < m ? *lo : m;
+}
+
+/* The n entries of casadi_real at p (an array or a whole _in struct, as for ur5_spring_plate_finite) in
+   one branch-free pass: -1 if one is not finite (Inf, NaN), else 1 if one is non-zero and below
+   UR5_SPRING_PLATE_TINY_INPUT in magnitude (a subnormal among them), else 0. The same tests as
+   !isfinite(x) and x != 0 && fabs(x) < UR5_SPRING_PLATE_TINY_INPUT, on the bits (docs/performance.md). */
+static int ur5_spring_plate_scan(const void* p, int n) {
+  const unsigned char* b = (const unsigned char*)p;
+  const casadi_real inf = INFINITY, tiny = UR5_SPRING_PLATE_TINY_INPUT;
+  ur5_spring_plate_bits m_inf, m_tiny, hi = 0, lo = (ur5_spring_plate_bits)-1;
+  int k;
+  memcpy(&m_inf, &inf, sizeof m_inf);
+  memcpy(&m_tiny, &tiny, sizeof m_tiny);
+  m_inf = (ur5_spring_plate_bits)(m_inf << 1);
+  m_tiny = (ur5_spring_plate_bits)(m_tiny << 1);
+  for (k = 0; k + 3 < n; k += 4) {
+    ur5_spring_plate_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+    ur5_spring_plate_scan1(b + (size_t)(k + 1) * sizeof(casadi_real), &hi, &lo);
+    ur5_spring_plate_scan1(b + (size_t)(k + 2) * sizeof(casadi_real), &hi, &lo);
+    ur5_spring_plate_scan1(b + (size_t)(k + 3) * sizeof(casadi_real), &hi, &lo);
+  }
+  for (; k < n; ++k) ur5_spring_plate_scan1(b + (size_t)k * sizeof(casadi_real), &hi, &lo);
+  if (hi >= m_inf) return -1;
+  return lo < (ur5_spring_plate_bits)(m_tiny - 1);
 }
 
 /* x[0..n) with every entry below UR5_SPRING_PLATE_TINY_INPUT in magnitude set to 0. */
@@ -11934,32 +12097,43 @@ static int ur5_spring_plate_positive(const casadi_real* x, int n) {
 }
 
 /* 1 if the n x n column-major a is symmetric: |a_ij - a_ji| <= 1e-09 max |a_kl|
-   (against the matrix's scale; the maximum cannot overflow). */
+   (against the matrix's scale; the maximum cannot overflow), as the largest difference over the
+   upper triangle against the largest entry, branch-free (d > v ? d : v keeps a NaN v: it fails). */
 static int ur5_spring_plate_symmetric(const casadi_real* a, int n) {
-  int i, j, ok = 1;
-  casadi_real scale = 0;
-  for (j = 0; j < n * n; ++j) if (fabs(a[j]) > scale) scale = fabs(a[j]);
+  int i, j;
+  casadi_real scale = 0, w = 0, diff = 0, v;
+  for (j = 0; j + 3 < n * n; j += 4) {  /* two running maxima, four entries a step */
+    v = fabs(a[j]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 1]); w = w > v ? w : v;
+    v = fabs(a[j + 2]); scale = scale > v ? scale : v;
+    v = fabs(a[j + 3]); w = w > v ? w : v;
+  }
+  /* the last n * n mod 4 entries (ifs, not a loop: arm-none-eabi-gcc 12 warns about the
+     loop's bound after constant propagation) */
+  if (j < n * n) { v = fabs(a[j]); scale = scale > v ? scale : v; }
+  if (j + 1 < n * n) { v = fabs(a[j + 1]); w = w > v ? w : v; }
+  if (j + 2 < n * n) { v = fabs(a[j + 2]); scale = scale > v ? scale : v; }
+  scale = scale > w ? scale : w;
   for (j = 0; j < n; ++j)
-    for (i = j + 1; i < n; ++i)
-      ok &= fabs(a[i + n * j] - a[j + n * i]) <= 1e-09 * scale;
-  return ok;
+    for (i = j + 1; i < n; ++i) { v = fabs(a[i + n * j] - a[j + n * i]); diff = diff > v ? diff : v; }
+  return diff <= 1e-09 * scale;
 }
 
 /* 1 if the n x n column-major a is symmetric and shift I + a is positive definite: LDL^T of
-   the lower triangle in l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
-   it), every pivot d_j > 0 and >= 1e-12 times its diagonal entry (NaN fails). */
+   the lower triangle of a into l[0..n*n) (the caller's fixed-size array; D on the diagonal, L below
+   it, the upper triangle unused), every pivot d_j > 0 and >= 1e-12 times its diagonal
+   entry (NaN fails). */
 static int ur5_spring_plate_spd(const casadi_real* a, int n, casadi_real shift, casadi_real* l) {
   int i, j, k;
   casadi_real d, s;
   if (!ur5_spring_plate_symmetric(a, n)) return 0;
-  for (k = 0; k < n * n; ++k) l[k] = a[k];
   for (j = 0; j < n; ++j) {
-    d = l[j + n * j] + shift;
+    d = a[j + n * j] + shift;
     for (k = 0; k < j; ++k) d -= l[j + n * k] * l[j + n * k] * l[k + n * k];
     if (!(d > 0) || !(d >= 1e-12 * (a[j + n * j] + shift))) return 0;
     l[j + n * j] = d;
     for (i = j + 1; i < n; ++i) {
-      s = l[i + n * j];
+      s = a[i + n * j];
       for (k = 0; k < j; ++k) s -= l[i + n * k] * l[j + n * k] * l[k + n * k];
       l[i + n * j] = s / d;
     }
@@ -12032,11 +12206,17 @@ static void ur5_spring_plate_dynamics_zero(ur5_spring_plate_dynamics_out* out) {
   for (k = 0; k < 6; ++k) out->J_dot_q_dot[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_dynamics_in_dense[sizeof(ur5_spring_plate_dynamics_in) == 12 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_dynamics_out_dense[sizeof(ur5_spring_plate_dynamics_out) == 106 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_dynamics_eval(const ur5_spring_plate_dynamics_in* in, ur5_spring_plate_dynamics_out* out, ur5_spring_plate_dynamics_workspace* work) {
+  int scan;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 12);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12051,7 +12231,7 @@ int ur5_spring_plate_dynamics_eval(const ur5_spring_plate_dynamics_in* in, ur5_s
   work->res[4] = out->J;
   work->res[5] = out->J_dot_q_dot;
   if (ur5_spring_plate_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
-  if (!ur5_spring_plate_finite(out->M, 36) || !ur5_spring_plate_finite(out->h, 6) || !ur5_spring_plate_finite(out->g, 6) || !ur5_spring_plate_finite(out->oMf, 16) || !ur5_spring_plate_finite(out->J, 36) || !ur5_spring_plate_finite(out->J_dot_q_dot, 6)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 106)) { ur5_spring_plate_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   return UR5_SPRING_PLATE_STATUS_OK;
 }
 
@@ -12094,12 +12274,18 @@ static void ur5_spring_plate_environment_zero(ur5_spring_plate_environment_out* 
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_environment_in_dense[sizeof(ur5_spring_plate_environment_in) == 11 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_environment_out_dense[sizeof(ur5_spring_plate_environment_out) == 57 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in, ur5_spring_plate_environment_out* out, ur5_spring_plate_environment_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->env_params, 3)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 11);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.s, 4);
     ur5_spring_plate_flush(work->flushed.s_dot, 4);
@@ -12119,7 +12305,7 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
   work->res[6] = out->pivot_ratio;
   if (ur5_spring_plate_environment(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->p, 6) || !ur5_spring_plate_finite(out->T, 24) || !ur5_spring_plate_finite(out->T_dot_s_dot, 6) || !ur5_spring_plate_finite(out->Y, 18) || !ur5_spring_plate_finite(out->B_E, 1) || !ur5_spring_plate_finite(out->n_E, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 57)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12166,12 +12352,18 @@ static void ur5_spring_plate_coupled_dynamics_zero(ur5_spring_plate_coupled_dyna
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_coupled_dynamics_in_dense[sizeof(ur5_spring_plate_coupled_dynamics_in) == 29 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_coupled_dynamics_out_dense[sizeof(ur5_spring_plate_coupled_dynamics_out) == 92 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynamics_in* in, ur5_spring_plate_coupled_dynamics_out* out, ur5_spring_plate_coupled_dynamics_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->u, 6) || !ur5_spring_plate_finite(in->env_params, 3)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->u, 6) || ur5_spring_plate_tiny(in->env_params, 3)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 29);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12199,7 +12391,7 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
   work->res[8] = out->pivot_ratio;
   if (ur5_spring_plate_coupled_dynamics(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->Q, 36) || !ur5_spring_plate_finite(out->m, 6) || !ur5_spring_plate_finite(out->Q_hat, 36) || !ur5_spring_plate_finite(out->m_hat, 6) || !ur5_spring_plate_finite(out->lambda_A, 1) || !ur5_spring_plate_finite(out->lambda_R, 2) || !ur5_spring_plate_finite(out->s_ddot_K, 3) || !ur5_spring_plate_finite(out->s_ddot_D, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 92)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12242,12 +12434,18 @@ static void ur5_spring_plate_filter_measures_zero(ur5_spring_plate_filter_measur
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_filter_measures_in_dense[sizeof(ur5_spring_plate_filter_measures_in) == 52 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_filter_measures_out_dense[sizeof(ur5_spring_plate_filter_measures_out) == 10 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures_in* in, ur5_spring_plate_filter_measures_out* out, ur5_spring_plate_filter_measures_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->v_m, 6) || !ur5_spring_plate_finite(in->F_m, 6) || !ur5_spring_plate_finite(in->W, 36)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->v_m, 6) || ur5_spring_plate_tiny(in->F_m, 6) || ur5_spring_plate_tiny(in->W, 36)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 52);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.s, 4);
     ur5_spring_plate_flush(work->flushed.v_m, 6);
@@ -12267,7 +12465,7 @@ int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures
   work->res[4] = out->pivot_ratio;
   if (ur5_spring_plate_filter_measures(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->s_dot, 4) || !ur5_spring_plate_finite(out->lambda, 3) || !ur5_spring_plate_finite(out->residual_v, 1) || !ur5_spring_plate_finite(out->residual_F, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 10)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
@@ -12312,12 +12510,18 @@ static void ur5_spring_plate_environment_coordinates_zero(ur5_spring_plate_envir
   for (k = 0; k < 1; ++k) out->pivot_ratio[k] = 0;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_environment_coordinates_in_dense[sizeof(ur5_spring_plate_environment_coordinates_in) == 22 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_environment_coordinates_out_dense[sizeof(ur5_spring_plate_environment_coordinates_out) == 20 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environment_coordinates_in* in, ur5_spring_plate_environment_coordinates_out* out, ur5_spring_plate_environment_coordinates_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s_guess, 4) || !ur5_spring_plate_finite(in->A, 6)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s_guess, 4) || ur5_spring_plate_tiny(in->A, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 22);  /* every input, one pass */
+  if (scan < 0) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT; }
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12339,7 +12543,7 @@ int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environ
   work->res[6] = out->pivot_ratio;
   if (ur5_spring_plate_environment_coordinates(work->arg, work->res, work->iw, work->w, 0)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_EVAL_FAILED; }
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->s, 4) || !ur5_spring_plate_finite(out->p, 6) || !ur5_spring_plate_finite(out->v, 6) || !ur5_spring_plate_finite(out->residual, 1) || !ur5_spring_plate_finite(out->iterations, 1) || !ur5_spring_plate_finite(out->converged, 1) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }
+  if (!ur5_spring_plate_finite(out, 20)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
@@ -12416,12 +12620,18 @@ static int ur5_spring_plate_force_control_refuse(const ur5_spring_plate_force_co
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_force_control_in_dense[sizeof(ur5_spring_plate_force_control_in) == 67 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_force_control_out_dense[sizeof(ur5_spring_plate_force_control_out) == 29 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in* in, ur5_spring_plate_force_control_out* out, ur5_spring_plate_force_control_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_force_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_A_des, 1) || !ur5_spring_plate_finite(in->K_FA, 1) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->lambda_m, 3) || ur5_spring_plate_tiny(in->env_params, 3) || ur5_spring_plate_tiny(in->s_K_des, 3) || ur5_spring_plate_tiny(in->s_dot_K_des, 3) || ur5_spring_plate_tiny(in->s_ddot_K_des, 3) || ur5_spring_plate_tiny(in->K_P, 9) || ur5_spring_plate_tiny(in->K_V, 9) || ur5_spring_plate_tiny(in->lambda_A_des, 1) || ur5_spring_plate_tiny(in->K_FA, 1) || ur5_spring_plate_tiny(in->lambda_R_des, 2) || ur5_spring_plate_tiny(in->K_FR, 4) || ur5_spring_plate_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 67);  /* every input, one pass */
+  if (scan < 0) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12473,7 +12683,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
   work->res[8] = out->pivot_ratio;
   if (ur5_spring_plate_force_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->tau, 6) || !ur5_spring_plate_finite(out->tau_unsaturated, 6) || !ur5_spring_plate_finite(out->tau_safe, 6) || !ur5_spring_plate_finite(out->a_K_ref, 3) || !ur5_spring_plate_finite(out->lambda_A_ref, 1) || !ur5_spring_plate_finite(out->s_ddot_D, 1) || !ur5_spring_plate_finite(out->lambda_R_ref, 2) || !ur5_spring_plate_finite(out->e_K, 3) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_spring_plate_finite(out, 29)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -12563,12 +12773,18 @@ static int ur5_spring_plate_motion_control_refuse(const ur5_spring_plate_motion_
   return status;
 }
 
+/* The _in and _out structs are arrays of casadi_real without padding (scanned whole above). */
+typedef char ur5_spring_plate_motion_control_in_dense[sizeof(ur5_spring_plate_motion_control_in) == 70 * sizeof(casadi_real) ? 1 : -1];
+typedef char ur5_spring_plate_motion_control_out_dense[sizeof(ur5_spring_plate_motion_control_out) == 30 * sizeof(casadi_real) ? 1 : -1];
+
 int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_in* in, ur5_spring_plate_motion_control_out* out, ur5_spring_plate_motion_control_workspace* work) {
+  int scan;
   int status = UR5_SPRING_PLATE_STATUS_OK;
   if (!out) return UR5_SPRING_PLATE_STATUS_NULL_POINTER;
   if (!in || !work) { ur5_spring_plate_motion_control_zero(out); return UR5_SPRING_PLATE_STATUS_NULL_POINTER; }
-  if (!ur5_spring_plate_finite(in->q, 6) || !ur5_spring_plate_finite(in->q_dot, 6) || !ur5_spring_plate_finite(in->s, 4) || !ur5_spring_plate_finite(in->s_dot, 4) || !ur5_spring_plate_finite(in->lambda_m, 3) || !ur5_spring_plate_finite(in->env_params, 3) || !ur5_spring_plate_finite(in->s_D_des, 1) || !ur5_spring_plate_finite(in->s_dot_D_des, 1) || !ur5_spring_plate_finite(in->s_ddot_D_des, 1) || !ur5_spring_plate_finite(in->K_PD, 1) || !ur5_spring_plate_finite(in->K_VD, 1) || !ur5_spring_plate_finite(in->s_K_des, 3) || !ur5_spring_plate_finite(in->s_dot_K_des, 3) || !ur5_spring_plate_finite(in->s_ddot_K_des, 3) || !ur5_spring_plate_finite(in->K_P, 9) || !ur5_spring_plate_finite(in->K_V, 9) || !ur5_spring_plate_finite(in->lambda_R_des, 2) || !ur5_spring_plate_finite(in->K_FR, 4) || !ur5_spring_plate_finite(in->tau_0, 6)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
-  if (ur5_spring_plate_tiny(in->q, 6) || ur5_spring_plate_tiny(in->q_dot, 6) || ur5_spring_plate_tiny(in->s, 4) || ur5_spring_plate_tiny(in->s_dot, 4) || ur5_spring_plate_tiny(in->lambda_m, 3) || ur5_spring_plate_tiny(in->env_params, 3) || ur5_spring_plate_tiny(in->s_D_des, 1) || ur5_spring_plate_tiny(in->s_dot_D_des, 1) || ur5_spring_plate_tiny(in->s_ddot_D_des, 1) || ur5_spring_plate_tiny(in->K_PD, 1) || ur5_spring_plate_tiny(in->K_VD, 1) || ur5_spring_plate_tiny(in->s_K_des, 3) || ur5_spring_plate_tiny(in->s_dot_K_des, 3) || ur5_spring_plate_tiny(in->s_ddot_K_des, 3) || ur5_spring_plate_tiny(in->K_P, 9) || ur5_spring_plate_tiny(in->K_V, 9) || ur5_spring_plate_tiny(in->lambda_R_des, 2) || ur5_spring_plate_tiny(in->K_FR, 4) || ur5_spring_plate_tiny(in->tau_0, 6)) {  /* read as 0 */
+  scan = ur5_spring_plate_scan(in, 70);  /* every input, one pass */
+  if (scan < 0) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_INPUT);
+  if (scan) {  /* read as 0 */
     work->flushed = *in;
     ur5_spring_plate_flush(work->flushed.q, 6);
     ur5_spring_plate_flush(work->flushed.q_dot, 6);
@@ -12628,7 +12844,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
   work->res[9] = out->pivot_ratio;
   if (ur5_spring_plate_motion_control(work->arg, work->res, work->iw, work->w, 0)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_EVAL_FAILED);
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
-  if (!ur5_spring_plate_finite(out->tau, 6) || !ur5_spring_plate_finite(out->tau_unsaturated, 6) || !ur5_spring_plate_finite(out->tau_safe, 6) || !ur5_spring_plate_finite(out->a_D_ref, 1) || !ur5_spring_plate_finite(out->a_K_ref, 3) || !ur5_spring_plate_finite(out->lambda_R_ref, 2) || !ur5_spring_plate_finite(out->lambda_A, 1) || !ur5_spring_plate_finite(out->e_D, 1) || !ur5_spring_plate_finite(out->e_K, 3) || !ur5_spring_plate_finite(out->pivot_ratio, 1)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);
+  if (!ur5_spring_plate_finite(out, 30)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
   if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
