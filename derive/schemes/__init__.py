@@ -18,6 +18,7 @@ from . import (
     constraint_surface,
     dynamic_environment,
     general_contact,
+    motion_tick,
     multifinger,
     parallel_regulation,
     parallel_tracking,
@@ -54,7 +55,7 @@ DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
     constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
     parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS, ticks.DERIVATIONS,
-    real_contact.DERIVATIONS)
+    real_contact.DERIVATIONS, motion_tick.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:

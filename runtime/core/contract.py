@@ -99,6 +99,11 @@ EULER_PITCH_MARGIN = 1e-2
 """Smallest |cos(pitch)| accepted where a law inverts the roll-pitch-yaw rate map (its
 determinant is cos(pitch)): below it the call is refused (SINGULAR) before the torque grows
 like 1 / cos(pitch)."""
+ROTATION_ERROR_MARGIN = 0.1
+"""Smallest pi - |log(R_d R^T)| accepted (rad) where a law forms the rotation vector of an
+orientation error (``tick_000_pd``): log3 jumps by 2 pi across a rotation angle of pi and
+divides by sin(angle) near it, so an error within 0.1 rad (5.7 deg) of pi is refused (SINGULAR)
+before a wrapped angle turns the command around."""
 TINY_INPUT = 1e-100
 """Input entries with |x| < TINY_INPUT are read as 0 (flushed in a copy in the workspace): a
 subnormal input slowed a tick 7x (1.9 -> 14 us, issue 13), and no SI quantity of a robot is
@@ -240,7 +245,8 @@ def manifest_entry() -> dict[str, object]:
                            "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE_SINGLE},
                        "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE,
                        "residual_tolerance": RESIDUAL_TOLERANCE,
-                       "euler_pitch_margin": EULER_PITCH_MARGIN},
+                       "euler_pitch_margin": EULER_PITCH_MARGIN,
+                       "rotation_error_margin": ROTATION_ERROR_MARGIN},
         "degraded_order": "the largest degraded code wins; any refusal first",
         "kept_on_refusal": ["tau_safe"],
         "checks": {c.name: {"applies_to": c.applies_to, "status": c.status, "rule": c.rule}
@@ -251,6 +257,7 @@ def manifest_entry() -> dict[str, object]:
 __all__ = [
     "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN", "NEAR_SINGULAR_THRESHOLD",
     "ORTHOGONALITY_TOLERANCE", "PSD_TOLERANCE", "RESIDUAL_TOLERANCE", "PIVOT_FLOOR",
+    "ROTATION_ERROR_MARGIN",
     "PIVOT_FLOOR_SINGLE", "PIVOT_THRESHOLD", "TINY_INPUT_SINGLE", "ORTHOGONALITY_TOLERANCE_SINGLE",
     "PORT_CHECKS", "SINGULAR_THRESHOLD", "STATUSES", "UNIT_NORM_TOLERANCE",
     "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "TINY_INPUT", "Check", "Status",

@@ -13,7 +13,9 @@ e(t) = e0 (1 + w t) e^{-w t} (e'' + k_v e' + k_p e = 0 from (e0, 0)):
   (2 cm in the plane and 0.1 rad about its normal), f_c_u = N alpha_d (10 N along each force
   normal; through ``force_loop`` when the task has it and a payload, whose inertia the wrist
   sensor compensates), A = B = 1; and the residuals of the identities (24), (25) at every
-  sample.
+  sample. Where the task generates ``tick_000_pd`` the tick is that one call (the PD on the
+  pose inside it, on this tick's theta and T_dot_beta; without a payload its force loop runs
+  with k_p = k_i = 0, f_c_u = N alpha_d); else the three calls.
 - ``unknown_env_control`` (004): ``push_scenario`` on a light plate; residuals of (14), (15).
 - ``cole_control`` (001 Theorem 3): ``cole_scenario`` holding u_d constant; e_r against the
   same decay, e_f against e^{-k_f t} (k_f = 5 s^-1); identities (19), (23).
@@ -169,8 +171,13 @@ def force_normal(N: np.ndarray) -> np.ndarray | None:
     return None if any(abs(c @ n) > 1e-12 for c in couples) else n
 
 
-def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
-    """000's decoupled control on the task's contact plant (fixed environment, A = B = 1)."""
+def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: float,
+                   fused: bool | None = None) -> Summary:
+    """000's decoupled control on the task's contact plant (fixed environment, A = B = 1);
+    ``fused``: one ``tick_000_pd`` call per tick (default: where the task generates it), or
+    the three calls ``contact``, ``force_loop``, ``decoupled_control``."""
+    if fused is None:
+        fused = "tick_000_pd" in task.functions
     contact, robot = task.contact, task.robot
     if contact is None or "contact" not in task.functions:
         raise NotSimulable(f"task '{task.name}': decoupled_control needs N, T and T_dot_beta; "
@@ -216,11 +223,28 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
     log = Log()
     z = np.zeros(r)
     last: dict[str, Any] = {}
+    gains = {"K_P_pose": np.full(6, K_P), "K_V_pose": np.full(6, K_V)}
 
-    def controller(t: float, x: State) -> np.ndarray:
+    def fused_tick(x: State, oMf: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        nonlocal z
+        if payload is not None:  # the force loop of Fig. 5 on the wrist sensor
+            L0o = object_inertia(payload, oMf[:3, :3])
+            f_meas = measured_wrench(last["dyn"], L0o) if "dyn" in last else None
+            loop = {"Lambda_0o": L0o, "k_p": np.full(r, 0.2), "k_i": np.full(r, 5.0)}
+        else:  # no sensor: f_c_u = N alpha_d
+            f_meas, loop = zeros6, {"Lambda_0o": zeros66, "k_p": np.zeros(r), "k_i": np.zeros(r)}
+        if f_meas is None:  # the first tick reads N alpha_d at this tick's N
+            f_meas = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)["N"].reshape(6, -1) @ alpha_d
+        out = module["tick_000_pd"](
+            q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, alpha_d=alpha_d, z=z,
+            dt=np.array([dt]), Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, p_d=p_d, R_d=R_d,
+            v_d=zeros6, a_d=zeros6, tau_0=-5.0 * x.v, **loop, **gains)
+        z = out["z_next"]
+        return out, out["e"]
+
+    def three_calls(x: State, oMf: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         nonlocal z
         c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
-        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
         e = pose_error(p_d, R_d, oMf)
         theta_dot_prime_u = K_P * e - K_V * c["theta"] - c["T_dot_beta"]
         if payload is not None:  # the force loop of Fig. 5 on the wrist sensor
@@ -237,10 +261,15 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
             q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=zeros66,
             b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=theta_dot_prime_u, f_c_u=f_c_u,
             tau_0=-5.0 * x.v)
+        return {**c, **out}, e
+
+    def controller(t: float, x: State) -> np.ndarray:
+        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
+        out, e = (fused_tick if fused else three_calls)(x, oMf)
         dyn = plant.solve(t, x, out["tau"], stabilize=False)
         last["dyn"] = dyn
         log.add(e=e, alpha=dyn.alpha, f_c=dyn.f_c,
-                motion_identity=relative(dyn.frame_acceleration - c["T_dot_beta"],
+                motion_identity=relative(dyn.frame_acceleration - out["T_dot_beta"],
                                          out["theta_dot_prime_cmd"]),
                 force_identity=relative(dyn.f_c, out["f_c_cmd"]),
                 drift=float(np.abs(plant.gaps(t, x)).max() if isinstance(plant, ContactPlant)
@@ -249,6 +278,8 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
 
     result = simulate(plant, controller, state0, dt, duration)
     t = result.t[:-1]  # the log holds the samples at which the controller ran
+    notes.append("one tick_000_pd call per tick" if fused else
+                 "three calls per tick: contact, force_loop, decoupled_control")
     summary = Summary(task.name, "decoupled_control", dt, duration,
                       {"k_p": K_P, "k_v": K_V}, t, notes=notes)
     e = log["e"]

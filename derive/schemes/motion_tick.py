@@ -1,0 +1,127 @@
+"""Paper 000's fused tick with the operational-space motion law inside (issue 18, item 1).
+
+``tick_000`` takes the motion command thetadot'_u as an input, but a motion law needs this
+tick's relative velocity theta and T_dot_beta, which the tick computes inside: a caller of
+``tick_000`` either acts on the previous tick's theta (one tick late) or computes theta itself.
+``tick_000_pd`` forms the command between the contact and decoupled stages:
+
+    e = [p_d - p; log(R_d R^T)]                                    (6: m, rad)
+    thetadot'_u = a_d + K_P e + K_V (v_d - theta) - T_dot_beta     (24), 000
+
+(K_P, K_V diagonal, nonnegative; every 6D quantity LOCAL_WORLD_ALIGNED at the operational
+frame, linear first: p, R the frame's measured position and orientation, world axes; log the
+SO(3) logarithm, the rotation vector of R_d R^T in world axes, runtime/scenarios/common.py's
+``pose_error``). On a rigid contact with an exact model (24) gives thetadot' = Omega_m(B)
+thetadot'_u, so that along range T (where T_dot_beta has no part: it lies in range N) the
+relative acceleration thetadot = thetadot' + T_dot_beta obeys
+e_v' + K_V e_v + K_P e = 0 with e_v = v_d - theta: e'' + K_V e' + K_P e = 0 for the position
+error, and for the rotation vector to first order in |e|.
+
+Refusals beyond tick_000's: ``rotation`` (a condition: R_d orthonormal with det +1 within
+UNIT_NORM_TOLERANCE, else STATUS_INVALID_INPUT) and a rotation error within
+ROTATION_ERROR_MARGIN of pi (log3 jumps by 2 pi there): STATUS_SINGULAR through
+``pivot_ratio``; both keep tau_safe = g(q) - D q_dot (docs/safety.md).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import casadi as cs
+
+from hybridgen.runtime.core.contract import ROTATION_ERROR_MARGIN
+
+from ..linalg import min_ratio
+from ..ports import Derivation, Derived, Port, Signature
+from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
+from . import general_contact as gc
+from .unknown_environment import rotation_condition
+
+if TYPE_CHECKING:
+    from ..task import Task
+
+_LAW = "e = [p_d - p; log(R_d R^T)], θ̇'_u = a_d + K_P e + K_V (v_d − θ) − Ṫβ, (24), 000"
+PORT_P_D = Port("m", "p_d", _LAW, "desired position of the operational frame's origin, world "
+                "axes", frame="world")
+PORT_R_D = Port("1", "R_d", _LAW, "desired orientation of the operational frame (3 x 3, world "
+                "axes, column-major): a rotation, R_d^T R_d = 1, det R_d = 1", frame="world")
+PORT_V_D = Port("m/s, rad/s", "v_d", _LAW, "desired relative velocity (twist)", frame=LWA)
+PORT_A_D = Port("m/s^2, rad/s^2", "a_d", _LAW, "desired relative acceleration", frame=LWA)
+PORT_K_P_POSE = Port("1/s^2", "K_P", _LAW, "pose stiffness gains (diagonal of K_P, 6), >= 0",
+                     frame=LWA, checks=("nonnegative",))
+PORT_K_V_POSE = Port("1/s", "K_V", _LAW, "twist damping gains (diagonal of K_V, 6), >= 0",
+                     frame=LWA, checks=("nonnegative",))
+PORT_E = Port("m, rad", "e", _LAW, "pose error: position p_d - p, rotation vector "
+              "log(R_d R^T)", frame=LWA)
+PORT_ROTATION_D = Port("1", "", "UNIT_NORM_TOLERANCE - max(max_ij |(R_d^T R_d - 1)_ij|, "
+                       "|det R_d - 1|)", "R_d is a rotation: the tolerance less its largest "
+                       "departure from R^T R = 1, det R = 1; <= 0 returns STATUS_INVALID_INPUT",
+                       checks=("condition",))
+
+
+def rotation_log(M: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(log3(M) (3, rad), angle (rad)) of a rotation M: w = vee(M - M^T) / 2 = sin(angle) u,
+    angle = atan2(|w|, (tr M - 1) / 2) in [0, pi] (accurate at every angle, unlike acos),
+    log3 = angle / sin(angle) w (w = 0 at angle 0); ill-conditioned near pi (callers refuse
+    there: ``ROTATION_ERROR_MARGIN``)."""
+    w = 0.5 * cs.vertcat(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
+    s = cs.norm_2(w)
+    angle = cs.atan2(s, 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1))
+    return angle / cs.fmax(s, 1e-300) * w, angle
+
+
+def build_tick_000_pd(task: Task) -> Derived:
+    """tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B,
+    p_d[3], R_d[3 x 3], v_d[6], a_d[6], K_P_pose[6], K_V_pose[6], tau_0) -> (the outputs of
+    tick_000, e[6], theta_dot_prime_u[6], rotation): ``tick_000`` with thetadot'_u formed inside
+    from this tick's theta and T_dot_beta (module docstring). The gains are named K_P_pose,
+    K_V_pose because the header's macros are upper case and k_p, k_i are the force loop's."""
+    sig = Signature("tick_000_pd")
+    q, q_dot, v_e = gc.contact_inputs(sig, task)
+    f_meas = sig.input("f_meas", 6, gc.PORT_F_MEAS)
+    loop_inputs = gc.force_loop_inputs(sig, task)
+    Phi_e = sig.input("Phi_e", 6, 6, gc.PORT_PHI_E)
+    b_e = sig.input("b_e", 6, gc.PORT_B_E)
+    A = sig.input("A", 6, 6, gc.PORT_A)
+    B = sig.input("B", 6, 6, gc.PORT_B)
+    p_d = sig.input("p_d", 3, PORT_P_D)
+    R_d = sig.input("R_d", 3, 3, PORT_R_D)
+    v_d = sig.input("v_d", 6, PORT_V_D)
+    a_d = sig.input("a_d", 6, PORT_A_D)
+    K_P = sig.input("K_P_pose", 6, PORT_K_P_POSE)
+    K_V = sig.input("K_V_pose", 6, PORT_K_V_POSE)
+    tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
+    sym = SymbolicRobot(task.robot, q)
+    c = gc.contact_stage(task, sym, q, q_dot, v_e)
+    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs)
+    oMf = sym.frame_placement()
+    e_R, angle = rotation_log(cs.mtimes(R_d, oMf.R.T))
+    e = cs.vertcat(p_d - oMf.p, e_R)
+    theta_dot_prime_u = a_d + K_P * e + K_V * (v_d - c.theta) - c.T_dot_beta
+    osp = operational_space(sym, q_dot)
+    d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
+                           fl.f_c_u, tau_0)
+    in_range = cs.if_else(angle <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0)
+    gc.decoupled_outputs(sig, task, q, q_dot, d)
+    gc.force_loop_outputs(sig, fl)
+    sig.output("N", c.N, gc.PORT_N)
+    sig.output("theta", c.theta, gc.PORT_THETA)
+    sig.output("T_dot_beta", c.T_dot_beta, gc.PORT_T_DOT_BETA)
+    sig.output("alpha_meas", fl.alpha_meas, gc.PORT_ALPHA_MEAS)
+    sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio, in_range),
+               Port("1", "", gc.PORT_PIVOT_RATIO.equation + "; 0 where |log(R_d R^T)| > pi - "
+                    "ROTATION_ERROR_MARGIN", "smallest relative Cholesky pivot (0 where the "
+                    "rotation error is within ROTATION_ERROR_MARGIN of pi); below the threshold "
+                    "the call returns STATUS_SINGULAR", checks=("pivot",)))
+    sig.output("orthogonality", gc.orthogonality_condition(c.N, c.T), gc.PORT_ORTHOGONALITY)
+    sig.output("stability", fl.stability, gc.PORT_STABILITY)
+    sig.output("e", e, PORT_E)
+    sig.output("theta_dot_prime_u", theta_dot_prime_u, gc.PORT_THETA_DOT_PRIME_U)
+    sig.output("rotation", rotation_condition(R_d), PORT_ROTATION_D)
+    return sig.function()
+
+
+DERIVATIONS = (
+    Derivation("tick_000_pd", build_tick_000_pd, __name__,
+               gc.requires_contact_geometry("tick_000_pd")),
+)
