@@ -27,6 +27,7 @@ condition numbers; vectors scaled by 1e8).
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import subprocess
 import sys
@@ -252,6 +253,34 @@ def _stable_real_gains(values: dict, rng: np.random.Generator) -> dict:
     return {**values, "d_f": d_f, "k_f": k_f}
 
 
+@functools.cache
+def _panda_tcp() -> tuple:
+    """The Panda (fingers locked) and its panda_hand_tcp frame: the robot of every task that
+    generates tick_000_pd (panda_rod, panda_plane, panda_rod_franka)."""
+    from hybridgen.derive.task import load_task
+
+    robot = load_task(ROOT / "tasks" / "panda_rod.toml").robot
+    return robot.model, robot.model.createData(), robot.frame_id
+
+
+def _pose_reference(values: dict, rng: np.random.Generator) -> dict:
+    """p_d, R_d within 0.1 m and 1 rad of the operational frame's pose at q (Pinocchio), so
+    that the rotation error stays clear of pi (ROTATION_ERROR_MARGIN: a uniform random R_d is
+    refused in about 6 % of draws); a q that is not finite (a fuzzed q) keeps p_d, R_d."""
+    import pinocchio as pin
+
+    q = np.asarray(values["q"], dtype=float)
+    if not np.isfinite(q).all():
+        return values
+    model, data, frame = _panda_tcp()
+    pin.framesForwardKinematics(model, data, q)
+    oMf = data.oMf[frame]
+    axis = rng.standard_normal(3)
+    R_d = pin.exp3(rng.uniform(0.0, 1.0) * axis / np.linalg.norm(axis)) @ oMf.rotation
+    return {**values, "p_d": oMf.translation + rng.uniform(-0.1, 0.1, 3),
+            "R_d": R_d.reshape(np.shape(values["R_d"]))}
+
+
 def _pushing(values: dict, rng: np.random.Generator) -> dict:
     """lambda_d >= 0 (the lambda_d_unilateral condition of a surface with unilateral columns;
     harmless on bilateral ones)."""
@@ -268,6 +297,7 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
     "tick_000_special": _stable_force_gains,  # tick_000 with the task's constants folded in
     "tick_000_real": _stable_real_gains,  # and its real-contact tick the damping's region
+    "tick_000_pd": _all(_stable_force_gains, _pose_reference),  # and a reachable pose error
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
 }

@@ -158,15 +158,16 @@ def test_paper_000_tick_builds_and_runs(args, task, rank, tmp_path):
 
 @pytest.mark.parametrize("task, rank", [("panda_rod", 2), ("panda_plane", 3)])
 def test_fused_tick_builds_and_runs(task, rank, tmp_path):
-    """examples/embed/fused_loop.c: paper 000's tick as one tick_000 call in the 1 kHz loop, on
-    the previous tick's theta, T_dot_beta and N (the file's header): the force loop still
-    tracks alpha_d, to the change of N over one tick (measured 1.8e-5 relative)."""
+    """examples/embed/fused_loop.c: paper 000's tick as one tick_000_pd call in the 1 kHz loop
+    (the damping on this tick's theta, T_dot_beta), the synthetic wrench N alpha_d on the
+    previous tick's N (the file's header): the force loop still tracks alpha_d, to the change
+    of N over one tick (measured 1.8e-5 relative)."""
     embed = _stage(tmp_path, task)
     proc = _make(embed, "fused", f"TASK={task}", "TICKS=50")
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = proc.stdout
     assert f"contacts: r = {rank}" in out
-    assert "50 ticks at 1000 Hz: fused tick_000" in out
+    assert "50 ticks at 1000 Hz: fused tick_000_pd" in out
     match = re.search(r"^alpha_meas:(.*) \(alpha_d:(.*)\)$", out, re.M)
     assert match, out
     alpha_meas = [float(x) for x in match.group(1).split()]
@@ -177,7 +178,7 @@ def test_fused_tick_builds_and_runs(task, rank, tmp_path):
     _assert_libc_libm_only(embed / "build" / f"fused_{task}")
     (tmp_path / "plain").mkdir()
     proc = _make(_stage(tmp_path / "plain", "panda"), "fused", "TASK=panda")
-    assert proc.returncode != 0 and "fused_loop.c (make fused) needs the task's tick_000" in (
+    assert proc.returncode != 0 and "fused_loop.c (make fused) needs the task's tick_000_pd" in (
         proc.stderr)
 
 
@@ -220,7 +221,7 @@ def test_cmake_builds_every_program(tmp_path):
     fused = subprocess.run([str(build / "fused_panda_rod"), "20"], capture_output=True,
                            text=True, check=False)
     assert fused.returncode == 0, fused.stdout + fused.stderr
-    assert "20 ticks at 1000 Hz: fused tick_000" in fused.stdout
+    assert "20 ticks at 1000 Hz: fused tick_000_pd" in fused.stdout
     for binary in ("embed_panda_rod", "tick_panda_rod", "fused_panda_rod"):
         _assert_libc_libm_only(build / binary)
 

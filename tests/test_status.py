@@ -412,6 +412,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "tick_000": _zero_configuration,  # the fused ticks: the Panda (and the UR5) at q = 0
     "tick_000_special": _zero_configuration,
     "tick_000_real": _zero_configuration,
+    "tick_000_pd": _zero_configuration,
     "tick_001": _zero_configuration,
     "hand_control": _zero_configuration,
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular

@@ -3,7 +3,7 @@
 # builds embed_<task> (main.c) and, when the task's header declares contact, force_loop and
 # decoupled_control, tick_<task> (rod_loop.c). TICK=ON forces the tick (a task without those
 # functions then stops at an #error), TICK=OFF leaves it out. fused_<task> (fused_loop.c, the
-# same tick as one tick_000 call) is built when the header declares tick_000.
+# same tick as one tick_000_pd call) is built when the header declares tick_000_pd.
 cmake_minimum_required(VERSION 3.16)
 project(hybridgen_embed C)
 
@@ -53,7 +53,7 @@ endif()
 if(build_tick)
   embed_program(tick_${TASK} rod_loop.c)
 endif()
-file(STRINGS "${gen_dir}/${TASK}.h" fused_port REGEX "#define ${TASK_UPPER}_TICK_000_AVAILABLE ")
+file(STRINGS "${gen_dir}/${TASK}.h" fused_port REGEX "#define ${TASK_UPPER}_TICK_000_PD_AVAILABLE ")
 if(fused_port)
   embed_program(fused_${TASK} fused_loop.c)
 endif()

@@ -7,7 +7,7 @@
 #                                        without them stops the build with an #error)
 #   make rod                             the same as make tick TASK=panda_rod
 #   make fused TASK=panda_rod [TICKS=500] build/fused_$(TASK): the same tick as one call,
-#                                        tick_000 (fused_loop.c; needs tick_000)
+#                                        tick_000_pd (fused_loop.c; needs tick_000_pd)
 #   make [TASK=...] all | tick_bin | clean
 TASK ?= panda
 TICKS ?= 500

@@ -12,11 +12,13 @@
 // (Robot::setLoad: 0.4 kg, its com and inertia) so that libfranka's gravity and its external
 // wrench estimate account for it, and pass the callback to robot.control(callback).
 //
-// Per tick, with static buffers only (no allocation, no I/O in the callback):
-//   contact           N(q), T(q), T_dot_beta, theta (fixed faces: v_e = 0)
+// Per tick, with static buffers only (no allocation, no I/O in the callback), two calls:
 //   payload           Lambda_0o(q): the rod's spatial inertia at the TCP, generated
-//   force_loop        Fig. 5: f_meas -> alpha_meas, PI with alpha_d feed-forward, state z
-//   decoupled_control Eq. (21): hold the first pose (PD on O_T_EE) + the force commands -> tau
+//   tick_000_pd       the fused tick (derive/schemes/motion_tick.py) on one evaluation of the
+//                     robot model: N(q), T(q), T_dot_beta, theta (fixed faces: v_e = 0); Fig. 5
+//                     (f_meas -> alpha_meas, PI with alpha_d feed-forward, state z); the pose
+//                     PD on this tick's theta, holding the first pose: theta_dot_prime_u =
+//                     kp e - kd theta - T_dot_beta, e = [p_d - p; log(R_d R^T)]; Eq. (21) -> tau
 // f_meas is libfranka's O_F_ext_hat_K unchanged: both are the wrench the robot applies to the
 // environment, base-frame axes, about the stiffness frame K's origin, which is the TCP
 // (panda_hand_tcp) with Desk's default end effector (docs/integration.md: the sign and the
@@ -46,8 +48,9 @@ namespace {
 constexpr int kNV = PANDA_ROD_FRANKA_NV;
 constexpr int kRank = PANDA_ROD_FRANKA_CONTACT_RANK;
 static_assert(kNV == 7, "libfranka's arms have 7 joints");
-static_assert(PANDA_ROD_FRANKA_CONTACT_OUT_N_LEN == PANDA_ROD_FRANKA_FORCE_LOOP_IN_N_LEN,
-              "N goes from contact to force_loop");
+static_assert(PANDA_ROD_FRANKA_PAYLOAD_OUT_LAMBDA_0O_LEN ==
+              PANDA_ROD_FRANKA_TICK_000_PD_IN_LAMBDA_0O_LEN,
+              "Lambda_0o goes from payload to the tick");
 
 // The gains of the rod task (runtime/scenarios/contact.py's rod_scenario, held pose).
 struct Gains {
@@ -69,65 +72,45 @@ class HybridController {
           std::string(j.name) != "panda_joint" + std::to_string(i + 1))
         throw std::runtime_error("joint table order differs from libfranka's q");
     }
-    for (int i = 0; i < 6; ++i) d_in_.A[i * 7] = d_in_.B[i * 7] = 1.0;  // unit filter metrics
+    for (int i = 0; i < 6; ++i) in_.A[i * 7] = in_.B[i * 7] = 1.0;  // unit filter metrics
+    for (int i = 0; i < 6; ++i) {  // the pose PD's gains (v_d = a_d = 0: hold a pose)
+      in_.K_P_pose[i] = gains_.kp;
+      in_.K_V_pose[i] = gains_.kd;
+    }
     for (int j = 0; j < kRank; ++j) {
-      f_in_.alpha_d[j] = gains_.alpha_d[j];
-      f_in_.k_p[j] = gains_.k_p;
-      f_in_.k_i[j] = gains_.k_i;
+      in_.alpha_d[j] = gains_.alpha_d[j];
+      in_.k_p[j] = gains_.k_p;
+      in_.k_i[j] = gains_.k_i;
     }
   }
 
   franka::Torques operator()(const franka::RobotState& state, franka::Duration period) {
     const double dt = period.toMSec() == 0 ? 1e-3 : period.toSec();  // 0 on the first call
-    if (!holding_) {  // the pose to hold: the first one
-      std::memcpy(T_d_.data(), state.O_T_EE.data(), sizeof T_d_);
+    if (!holding_) {  // the pose to hold: the first one (O_T_EE: 4 x 4, column-major)
+      for (int i = 0; i < 3; ++i) {
+        in_.p_d[i] = state.O_T_EE[12 + i];
+        for (int j = 0; j < 3; ++j) in_.R_d[i + 3 * j] = state.O_T_EE[i + 4 * j];
+      }
       holding_ = true;
     }
-    std::memcpy(c_in_.q, state.q.data(), sizeof c_in_.q);  // revolute: q = the angles
-    std::memcpy(c_in_.q_dot, state.dq.data(), sizeof c_in_.q_dot);
-    int status = panda_rod_franka_contact_eval(&c_in_, &c_out_, &c_work_);
-    std::memcpy(p_in_.q, c_in_.q, sizeof p_in_.q);
-    status = worst(status, panda_rod_franka_payload_eval(&p_in_, &p_out_, &p_work_));
+    std::memcpy(in_.q, state.q.data(), sizeof in_.q);  // revolute: q = the angles
+    std::memcpy(in_.q_dot, state.dq.data(), sizeof in_.q_dot);
+    std::memcpy(p_in_.q, in_.q, sizeof p_in_.q);
+    int status = panda_rod_franka_payload_eval(&p_in_, &p_out_, &p_work_);
+    std::memcpy(in_.Lambda_0o, p_out_.Lambda_0o, sizeof in_.Lambda_0o);
 
     // Fig. 5 on libfranka's estimate: the same sign and point as f_meas (K = the TCP).
-    std::memcpy(f_in_.f_meas, state.O_F_ext_hat_K.data(), sizeof f_in_.f_meas);
-    std::memcpy(f_in_.theta, c_out_.theta, sizeof f_in_.theta);
-    std::memcpy(f_in_.N, c_out_.N, sizeof f_in_.N);
-    std::memcpy(f_in_.Lambda_0o, p_out_.Lambda_0o, sizeof f_in_.Lambda_0o);
-    f_in_.dt[0] = dt;
-    const int loop = panda_rod_franka_force_loop_eval(&f_in_, &f_out_, &f_work_);
-    if (loop >= 0) std::memcpy(f_in_.z, f_out_.z_next, sizeof f_in_.z);  // a refusal keeps z
-    status = worst(status, loop);
-    std::memcpy(alpha_meas_.data(), f_out_.alpha_meas, sizeof f_out_.alpha_meas);
-
-    // Motion: hold T_d, thetadot'_u = kp e - kd theta - T_dot_beta, e = [p_d - p; e_R] with
-    // e_R = 1/2 sum_i R_i x R_d,i (columns; world axes, = the rotation vector to first order).
-    const double* T = state.O_T_EE.data();
-    double e[6];
-    for (int i = 0; i < 3; ++i) e[i] = T_d_[12 + i] - T[12 + i];
-    e[3] = e[4] = e[5] = 0.0;
-    for (int c = 0; c < 3; ++c) {
-      const double* r = T + 4 * c;
-      const double* rd = T_d_.data() + 4 * c;
-      e[3] += 0.5 * (r[1] * rd[2] - r[2] * rd[1]);
-      e[4] += 0.5 * (r[2] * rd[0] - r[0] * rd[2]);
-      e[5] += 0.5 * (r[0] * rd[1] - r[1] * rd[0]);
-    }
-    for (int i = 0; i < 6; ++i)
-      d_in_.theta_dot_prime_u[i] = gains_.kp * e[i] - gains_.kd * c_out_.theta[i] -
-                                   c_out_.T_dot_beta[i];
-    std::memcpy(d_in_.q, c_in_.q, sizeof d_in_.q);
-    std::memcpy(d_in_.q_dot, c_in_.q_dot, sizeof d_in_.q_dot);
-    std::memcpy(d_in_.N, c_out_.N, sizeof d_in_.N);  // zero after a refused contact: refused
-    std::memcpy(d_in_.T, c_out_.T, sizeof d_in_.T);
-    std::memcpy(d_in_.T_dot_beta, c_out_.T_dot_beta, sizeof d_in_.T_dot_beta);
-    std::memcpy(d_in_.f_c_u, f_out_.f_c_u, sizeof d_in_.f_c_u);
-    for (int i = 0; i < kNV; ++i) d_in_.tau_0[i] = -gains_.joint_damping * state.dq[i];
-    status = worst(status, panda_rod_franka_decoupled_control_eval(&d_in_, &d_out_, &d_work_));
+    std::memcpy(in_.f_meas, state.O_F_ext_hat_K.data(), sizeof in_.f_meas);
+    in_.dt[0] = dt;
+    for (int i = 0; i < kNV; ++i) in_.tau_0[i] = -gains_.joint_damping * state.dq[i];
+    const int tick = panda_rod_franka_tick_000_pd_eval(&in_, &out_, &work_);
+    if (tick >= 0) std::memcpy(in_.z, out_.z_next, sizeof in_.z);  // a refusal keeps z
+    status = worst(status, tick);
+    std::memcpy(alpha_meas_.data(), out_.alpha_meas, sizeof out_.alpha_meas);
     last_status_ = status;
 
     // tau (without gravity) on a status >= 0, else tau_safe = -D dq; the robot adds g(q).
-    const double* source = status >= 0 ? d_out_.tau : d_out_.tau_safe;
+    const double* source = status >= 0 ? out_.tau : out_.tau_safe;
     std::array<double, 7> tau{};
     for (int i = 0; i < kNV; ++i) tau[i] = source[i];
     return franka::Torques(tau);
@@ -141,21 +124,14 @@ class HybridController {
 
   Gains gains_;
   bool holding_ = false;
-  std::array<double, 16> T_d_{};
   int last_status_ = 0;
   std::array<double, kRank> alpha_meas_{};
-  panda_rod_franka_contact_in c_in_{};
-  panda_rod_franka_contact_out c_out_{};
-  panda_rod_franka_contact_workspace c_work_{};
   panda_rod_franka_payload_in p_in_{};
   panda_rod_franka_payload_out p_out_{};
   panda_rod_franka_payload_workspace p_work_{};
-  panda_rod_franka_force_loop_in f_in_{};
-  panda_rod_franka_force_loop_out f_out_{};
-  panda_rod_franka_force_loop_workspace f_work_{};
-  panda_rod_franka_decoupled_control_in d_in_{};
-  panda_rod_franka_decoupled_control_out d_out_{};
-  panda_rod_franka_decoupled_control_workspace d_work_{};
+  panda_rod_franka_tick_000_pd_in in_{};
+  panda_rod_franka_tick_000_pd_out out_{};
+  panda_rod_franka_tick_000_pd_workspace work_{};
 };
 
 template <std::size_t n>

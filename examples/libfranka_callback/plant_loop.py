@@ -7,7 +7,8 @@ contact wrench f_c of the previous sample: the wrench the robot applies to the f
 the TCP, which is libfranka's sign and point with K = the TCP and the rod configured as the
 load), adds g(q) to tau_J as libfranka does, and steps the plant (RK4, 1 kHz, torque held).
 Next to each tick it evaluates the same controller through the Python runtime (the generated
-functions loaded by hybridgen.runtime), so that a test compares the two torques.
+functions loaded by hybridgen.runtime: ``payload`` and the fused ``tick_000_pd``, or for a task
+without it the three calls), so that a test compares the two torques.
 
     python examples/libfranka_callback/plant_loop.py [ticks]   # after make -C this folder
 """
@@ -24,6 +25,7 @@ import pinocchio as pin
 
 from hybridgen.derive.task import Task, load_task
 from hybridgen.runtime import GeneratedModule, load
+from hybridgen.runtime.scenarios.common import pose_error
 from hybridgen.runtime.scenarios.contact import start_state, vertices_of
 from hybridgen.runtime.simulation import ContactPlant, rk4_step
 
@@ -37,31 +39,44 @@ KP, KD, ALPHA_D, K_P, K_I, DAMPING = 400.0, 40.0, np.array([10.0, 8.0]), 0.2, 5.
 
 @dataclass
 class Reference:
-    """main.cpp's HybridController on the Python runtime (the same generated functions)."""
+    """main.cpp's HybridController on the Python runtime (the same generated functions): where
+    the task generates ``tick_000_pd`` (``fused``, the default there) ``payload`` and one
+    ``tick_000_pd`` call, the pose PD inside it on this tick's theta, as main.cpp does; else
+    the three calls ``contact``, ``force_loop``, ``decoupled_control`` with the same law formed
+    between them (e = ``pose_error``, log3 of R_d R^T)."""
 
     module: GeneratedModule
     T_d: np.ndarray | None = None
     z: np.ndarray | None = None
+    fused: bool | None = None
 
     def __call__(self, q: np.ndarray, dq: np.ndarray, f_ext: np.ndarray, O_T_EE: np.ndarray,
                  dt: float) -> tuple[np.ndarray, np.ndarray]:
         """(tau without gravity, alpha_meas) for one tick."""
         if self.T_d is None:
             self.T_d, self.z = O_T_EE.copy(), np.zeros(len(ALPHA_D))
-        c = self.module["contact"](q=q, q_dot=dq, v_e=np.zeros(6))
+        if self.fused is None:
+            self.fused = "tick_000_pd" in self.module.functions
         L0o = self.module["payload"](q=q)["Lambda_0o"]
-        fl = self.module["force_loop"](f_meas=f_ext, theta=c["theta"], N=c["N"], Lambda_0o=L0o,
-                                       alpha_d=ALPHA_D, z=self.z, k_p=np.full(2, K_P),
-                                       k_i=np.full(2, K_I), dt=np.array([dt]))
+        loop = {"f_meas": f_ext, "Lambda_0o": L0o, "alpha_d": ALPHA_D, "z": self.z,
+                "k_p": np.full(2, K_P), "k_i": np.full(2, K_I), "dt": np.array([dt])}
+        common = {"q": q, "q_dot": dq, "Phi_e": np.zeros((6, 6)), "b_e": np.zeros(6),
+                  "A": np.eye(6), "B": np.eye(6), "tau_0": -DAMPING * dq}
+        if self.fused:
+            out = self.module["tick_000_pd"](
+                v_e=np.zeros(6), p_d=self.T_d[:3, 3], R_d=self.T_d[:3, :3], v_d=np.zeros(6),
+                a_d=np.zeros(6), K_P_pose=np.full(6, KP), K_V_pose=np.full(6, KD), **loop,
+                **common)
+            self.z = out["z_next"]
+            return out["tau"], out["alpha_meas"]
+        c = self.module["contact"](q=q, q_dot=dq, v_e=np.zeros(6))
+        fl = self.module["force_loop"](theta=c["theta"], N=c["N"], **loop)
         self.z = fl["z_next"]
-        R, R_d = O_T_EE[:3, :3], self.T_d[:3, :3]
-        e = np.concatenate([self.T_d[:3, 3] - O_T_EE[:3, 3],
-                            0.5 * sum(np.cross(R[:, i], R_d[:, i]) for i in range(3))])
+        e = pose_error(self.T_d[:3, 3], self.T_d[:3, :3], O_T_EE)
         out = self.module["decoupled_control"](
-            q=q, q_dot=dq, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=np.zeros((6, 6)),
-            b_e=np.zeros(6), A=np.eye(6), B=np.eye(6),
+            N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"],
             theta_dot_prime_u=KP * e - KD * c["theta"] - c["T_dot_beta"], f_c_u=fl["f_c_u"],
-            tau_0=-DAMPING * dq)
+            **common)
         return out["tau"], fl["alpha_meas"]
 
 
