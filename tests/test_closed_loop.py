@@ -124,7 +124,7 @@ def test_rod_scenario_runs_on_the_jaco(tmp_path):
     path.write_text('name = "jaco_rod"\ndescription = "the rod of 000 Fig. 1 on the Jaco"\n'
                     '[robot]\nexample_robot_data = "kinova_description/robots/kinova.urdf"\n'
                     'frame = "j2s6s200_end_effector"\n' + rod_tables.replace(
-                        rod_tables[rod_tables.index("functions"):],
+                        rod_tables[rod_tables.index("\nfunctions") + 1:],
                         'functions = ["dynamics", "contact", "contact_dynamics", '
                         '"decoupled_control", "force_loop"]\n'))
     task = load_task(path)
