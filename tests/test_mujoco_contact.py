@@ -257,3 +257,22 @@ def test_touchdown_mode_overshoot_at_most_the_oscs(panda_plane):
                  for c in ("real", "osc"))
     assert real["touchdown_overshoot"] <= osc["touchdown_overshoot"], (real, osc)
     assert real["touchdown_impact"] < mc.F_D < osc["touchdown_impact"], (real, osc)
+
+
+def test_spread_repetitions_differ_and_report_finite_figures(panda_plane):
+    """spread's perturbation (the base joint turned by -/+ SPREAD_STEP / 2: the pad starts
+    0.23 mm apart in the table's plane) changes a frictional run: two repetitions of the three
+    controllers at mu = 1 (1.6 s: touchdown, press, 0.4 s of the line) give finite figures, and
+    ``real``'s force errors differ (chaos, not a fixed offset); spread_markdown gives one row
+    with mean +- sd for every controller and the verdict against the better baseline. Fewer
+    than two repetitions are refused."""
+    task, module = panda_plane
+    scene = "mu=1 (MuJoCo's default)"
+    text = mc.spread_markdown(module, task, 2, (scene,), ("real", "osc", "impedance"), 1.6)
+    row = text.splitlines()[-1]
+    assert row.startswith(f"| {scene} |") and row.count("±") == 6 and " sd)" in row, text
+    assert "nan" not in text and "0.23 mm" in text, text
+    runs = mc.spread(module, task, 2, (scene,), ("real",), 1.6)[scene, "real"]
+    assert np.all(np.isfinite(runs)) and runs[0, 0] != runs[1, 0], runs
+    with pytest.raises(ValueError, match="reps"):
+        mc.spread_starts(1)

@@ -33,7 +33,9 @@ and max |error|, N; MuJoCo's soft contact chatters per step), the path error alo
 1 degree (s into the slide), the share of slide ticks without a pad-table contact, the slide
 time covered (a run stops early once the pad is 5 cm off the table or tips past 45 degrees)
 the largest force above 10 N while pressing (the touchdown overshoot, N) and the largest
-force in the first 20 ms of contact (the touchdown impact, N).
+force in the first 20 ms of contact (the touchdown impact, N). ``spread_markdown``: the
+frictional rows' mean, standard deviation and range over starts a few tenths of a millimetre
+apart (docs/real-contact.md, "Spread").
 """
 
 from __future__ import annotations
@@ -308,12 +310,13 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
           scene: str = "", duration: float | None = None,
           drop: tuple[float, float] | None = None, guard: bool | None = None,
-          plant_params: str | None = None) -> Run:
+          plant_params: str | None = None, q0: np.ndarray = Q0) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
     (s) cuts the run short (counted as if the approach took GAP / DESCENT: the time a
     guarded approach takes beyond it is added, so guarded and unguarded runs of one
     ``duration`` cover the same slide); ``drop`` = (t, depth): the table top moves
-    ``depth`` m away from the pad t s into the slide (a contact loss).
+    ``depth`` m away from the pad t s into the slide (a contact loss); ``q0``: the start
+    configuration (the table is laid under the pad there, ``spread``'s perturbation).
     Returns the run with its figures.
 
     ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
@@ -329,7 +332,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     ramps from 0 (the approach's push at touchdown, 0.1 N measured) with z = 0."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
-    plant = plant_for(task, dataclasses.replace(table, gap=GAP), plant_params=plant_params)
+    plant = plant_for(task, dataclasses.replace(table, gap=GAP), q0, plant_params=plant_params)
     model = task.robot.model
     data = model.createData()
     R0, p0 = plant.placement()
@@ -722,15 +725,95 @@ def touchdown_markdown(module: GeneratedModule, task: Task,
     return "\n".join(lines)
 
 
+# The spread of the frictional rows (docs/real-contact.md, "Spread"): repetition k starts the
+# arm with its base joint turned by (k - (reps - 1) / 2) SPREAD_STEP rad about the vertical
+# (the table normal), so the pad starts up to a few tenths of a millimetre away in the table's
+# plane, the gap, the normal and the slide's direction unchanged: a workpiece placement no
+# user controls to that precision. Repetition (reps - 1) / 2 (reps odd) is the table's run.
+SPREAD_SCENES = ("mu=0.3", "mu=0.3, stiff contact", "mu=1 (MuJoCo's default)",
+                 "mu=1, stiff contact")
+SPREAD_STEP = 5e-4  # rad of panda_joint1 per repetition
+SPREAD_FIGURES = ("force_error_mean", "path_error_mean")
+
+
+def spread_starts(reps: int) -> list[np.ndarray]:
+    """The reps start configurations of ``spread`` (Q0 with joint 1 offset, rad)."""
+    if reps < 2:
+        raise ValueError(f"reps must be at least 2 to give a spread, got {reps}")
+    return [Q0 + np.eye(Q0.size)[0] * (k - (reps - 1) / 2) * SPREAD_STEP for k in range(reps)]
+
+
+def spread(module: GeneratedModule, task: Task, reps: int = 5,
+           scenes: Sequence[str] = SPREAD_SCENES, controllers: Sequence[str] = CONTROLLERS,
+           duration: float | None = None) -> dict[tuple[str, str], np.ndarray]:
+    """Each controller in each scene from ``spread_starts(reps)``: per (scene, controller) a
+    reps x 2 array of the 20 ms-mean force error's mean (N) and the path error's mean (m)
+    over the slide (``figures``); ``duration`` as in ``slide``."""
+    out = {}
+    for scene in scenes:
+        for controller in controllers:
+            out[scene, controller] = np.array([[
+                slide(module, task, controller, SCENES[scene], scene, duration,
+                      plant_params=SCENE_PLANT.get(scene), q0=q0).figures[f]
+                for f in SPREAD_FIGURES] for q0 in spread_starts(reps)])
+    return out
+
+
+def spread_offset(task: Task, reps: int) -> float:
+    """The largest start offset of the pad in the table's plane among ``spread_starts`` (m)."""
+    p = [plant_for(task, None, q0).placement()[1] for q0 in spread_starts(reps)]
+    return max(float(np.linalg.norm(x - p[(reps - 1) // 2])) for x in p)
+
+
+def spread_markdown(module: GeneratedModule, task: Task, reps: int = 5,
+                    scenes: Sequence[str] = SPREAD_SCENES,
+                    controllers: Sequence[str] = CONTROLLERS,
+                    duration: float | None = None) -> str:
+    """``spread`` as a markdown table: per cell the force error (N) and the path error (mm),
+    each mean +- standard deviation [min, max] over the repetitions; then per scene whether
+    ``real``'s mean beats the better baseline's (``osc``, ``impedance``: the one with the
+    smaller mean) and by how many of their pooled standard deviations; ``duration`` as in
+    ``slide``."""
+    runs = spread(module, task, reps, scenes, controllers, duration)
+    lines = [f"{reps} repetitions, pad start offsets up to "
+             f"{1e3 * spread_offset(task, reps):.2f} mm in the table's plane", "",
+             "| scene | " + " | ".join(controllers) + " | real - better baseline |",
+             "|---|" + "---|" * (len(controllers) + 1)]
+    for scene in scenes:
+        cells = []
+        for c in controllers:
+            x = runs[scene, c] * np.array([1.0, 1e3])
+            cells.append(", ".join(
+                f"{x[:, i].mean():.3f} ± {x[:, i].std(ddof=1):.3f} [{x[:, i].min():.3f}, "
+                f"{x[:, i].max():.3f}] {unit}" for i, unit in enumerate(("N", "mm"))))
+        verdict = []
+        if {"real", "osc", "impedance"} <= set(controllers):
+            for i, unit in enumerate(("N", "mm")):
+                scale = 1e3 if unit == "mm" else 1.0
+                base = min(("osc", "impedance"), key=lambda b: runs[scene, b][:, i].mean())
+                r, b = runs[scene, "real"][:, i] * scale, runs[scene, base][:, i] * scale
+                pooled = np.sqrt((r.var(ddof=1) + b.var(ddof=1)) / 2)
+                verdict.append(f"{r.mean() - b.mean():+.3f} {unit} against {base} "
+                               f"({(r.mean() - b.mean()) / pooled:+.1f} sd)")
+        lines.append(f"| {scene} | " + " | ".join(cells) + " | " + "; ".join(verdict) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_contact [FOLDER]``: the full table on
     generated/panda_plane and the contact-loss runs, printed as markdown (about three
-    minutes); with FOLDER, one figure per scene (``plot_runs``) written there."""
+    minutes); with FOLDER, one figure per scene (``plot_runs``) written there.
+    ``... mujoco_contact --spread [REPS]``: ``spread_markdown`` only (REPS default 5; about
+    2 s per run, 16 REPS runs)."""
     from ...derive.task import load_task
     from ..core import load
 
     root = Path(__file__).resolve().parents[2]
     task = load_task(root / "tasks" / "panda_plane.toml")
+    if sys.argv[1:2] == ["--spread"]:
+        reps = int(sys.argv[2]) if len(sys.argv) > 2 else 5
+        print(spread_markdown(load(root / "generated" / "panda_plane"), task, reps))
+        return
     runs = table(load(root / "generated" / "panda_plane"), task,
                  progress=lambda r: print(r.scene, r.controller, r.figures, flush=True))
     print(markdown(runs))
