@@ -195,7 +195,8 @@ def test_payload_needs_robot_payload_and_special_needs_structure(tmp_path):
     """Lambda_0o = "payload" without [robot.payload], and tick_000_special without
     [codegen.structure]: TaskErrors naming the key."""
     head = _ROD[:_ROD.index("[codegen.structure]")]
-    no_payload = head[:head.index("[robot.payload]")] + head[head.index("# Two face-vertex contacts"):]
+    no_payload = (head[:head.index("[robot.payload]")]
+                  + head[head.index("# Two face-vertex contacts"):])
     path = tmp_path / "rod.toml"
     path.write_text(no_payload + '[codegen.structure]\nLambda_0o = "payload"\n')
     with pytest.raises(TaskError, match="'codegen.structure.Lambda_0o'.*robot.payload"):
