@@ -35,6 +35,7 @@ from ..linalg import min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
 from . import general_contact as gc
+from .ticks import tick_000_outputs
 from .unknown_environment import rotation_condition
 
 if TYPE_CHECKING:
@@ -102,12 +103,7 @@ def build_tick_000_pd(task: Task) -> Derived:
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            fl.f_c_u, tau_0)
     in_range = cs.if_else(angle <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0)
-    gc.decoupled_outputs(sig, task, q, q_dot, d)
-    gc.force_loop_outputs(sig, fl)
-    sig.output("N", c.N, gc.PORT_N)
-    sig.output("theta", c.theta, gc.PORT_THETA)
-    sig.output("T_dot_beta", c.T_dot_beta, gc.PORT_T_DOT_BETA)
-    sig.output("alpha_meas", fl.alpha_meas, gc.PORT_ALPHA_MEAS)
+    tick_000_outputs(sig, task, q, q_dot, c, fl, d)
     sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio, in_range),
                Port("1", "", gc.PORT_PIVOT_RATIO.equation + "; 0 where |log(R_d R^T)| > pi - "
                     "ROTATION_ERROR_MARGIN", "smallest relative Cholesky pivot (0 where the "

@@ -66,17 +66,24 @@ def _tick_000(task: Task, sig: Signature) -> tuple[SymbolicRobot, OperationalSpa
     osp = operational_space(sym, q_dot)
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            fl.f_c_u, tau_0)
+    tick_000_outputs(sig, task, q, q_dot, c, fl, d)
+    sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio),
+               gc.PORT_PIVOT_RATIO)
+    sig.output("orthogonality", gc.orthogonality_condition(c.N, c.T), gc.PORT_ORTHOGONALITY)
+    sig.output("stability", fl.stability, gc.PORT_STABILITY)
+    return sym, osp
+
+
+def tick_000_outputs(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, c: gc.ContactTerms,
+                     fl: gc.ForceLoopTerms, d: gc.DecoupledTerms) -> None:
+    """The outputs every 000 tick shares, in this order: decoupled_control's, force_loop's,
+    then N, theta, T_dot_beta and alpha_meas of its contact and force-loop stages."""
     gc.decoupled_outputs(sig, task, q, q_dot, d)
     gc.force_loop_outputs(sig, fl)
     sig.output("N", c.N, gc.PORT_N)
     sig.output("theta", c.theta, gc.PORT_THETA)
     sig.output("T_dot_beta", c.T_dot_beta, gc.PORT_T_DOT_BETA)
     sig.output("alpha_meas", fl.alpha_meas, gc.PORT_ALPHA_MEAS)
-    sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio),
-               gc.PORT_PIVOT_RATIO)
-    sig.output("orthogonality", gc.orthogonality_condition(c.N, c.T), gc.PORT_ORTHOGONALITY)
-    sig.output("stability", fl.stability, gc.PORT_STABILITY)
-    return sym, osp
 
 
 class FoldedSignature(Signature):
