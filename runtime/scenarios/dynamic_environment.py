@@ -49,8 +49,6 @@ from .environments import SpecEnvironment, robot_on_environment
 References = Callable[[float], dict[str, np.ndarray]]
 OffModel = Callable[[int, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
 
-CRANK_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
-PLATE_Q = np.array([0.3, -1.6, 1.6, -1.57, -1.57, 0.0])
 PLANE_Q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])
 PLATE_S0 = np.array([0.0, 0.421, 0.245, 0.0])
 PLANE_S0 = np.array([0.48, 0.0, 0.0])
@@ -100,6 +98,15 @@ class Setup:
         q = robot_on_environment(self.plant, s, q_guess)
         return State(q, np.zeros(self.task.robot.nv), np.asarray(s, float).copy(),
                      np.zeros(s.size))
+
+
+def reference_q(task: Task) -> np.ndarray:
+    """The task's robot.q_reference (nq): where its environment is met at s = 0; the start
+    (and the first guess of the coordinates' solve) of the crank and spring-plate runs."""
+    if task.q_reference is None:
+        raise ValueError(f"task '{task.name}': the scenario starts from robot.q_reference, "
+                         "which the task does not declare")
+    return np.array(task.q_reference)
 
 
 def setup(module: GeneratedModule, task: Task, params: np.ndarray | None = None) -> Setup:
@@ -401,7 +408,7 @@ def crank_motion(module: GeneratedModule, task: Task, duration: float = 2.5,
     st = setup(module, task)
     t0, T_rise, height = CRANK_RISE
     s0 = np.array([quintic(0.0, t0, T_rise, height)[0] + theta_error, psi_error])
-    x0 = st.state_at(s0, CRANK_Q)
+    x0 = st.state_at(s0, reference_q(task))
     r = st.n_reactions
 
     def refs(t: float) -> dict[str, np.ndarray]:
@@ -440,7 +447,7 @@ def crank_force(module: GeneratedModule, task: Task, duration: float = 2.0, dt: 
     (θ_own: the crank's own dynamics I_c θ̈ + b_c θ̇ = λ_A,ref integrated under the logged
     λ_A,ref) against the travel, and |λ_A − λ_A,ref| on the plant."""
     st = setup(module, task)
-    x0 = st.state_at(np.zeros(2), CRANK_Q)
+    x0 = st.state_at(np.zeros(2), reference_q(task))
     height, rise, fall = CRANK_PULSE
     r = st.n_reactions
 
@@ -488,7 +495,8 @@ def plate_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
     k_p = float(st.plant.env.params[2]) if isinstance(st.plant.env, SpecEnvironment) else 0.0
     offset = np.array([0.005, -0.003, 0.02]) if offset is None else offset
     s_K0 = PLATE_S0[1:]
-    x0 = st.state_at(np.concatenate([[start_press / k_p], s_K0 + offset]), PLATE_Q)
+    x0 = st.state_at(np.concatenate([[start_press / k_p], s_K0 + offset]),
+                    reference_q(task))
     velocity, stop = PLATE_PATH
     r = st.n_reactions
 

@@ -497,8 +497,8 @@ def crank(module: GeneratedModule, task: Task, controller: str, duration: float 
     generated tick: environment_coordinates -> filter_measures (W = 1) -> motion_control (22)
     with CRANK_GAINS, lambda_R,des = 0) or "osc", "impedance" (motion along span T, the
     reactions Y_R at zero force), theta_des the quintic rise of 1.5 rad in 2 s
-    (``dynamic_environment.CRANK_RISE``), psi_des = 0, from rest at CRANK_Q."""
-    from .dynamic_environment import CRANK_Q, CRANK_RISE, quintic
+    (``dynamic_environment.CRANK_RISE``), psi_des = 0, from rest at the task's robot.q_reference."""
+    from .dynamic_environment import CRANK_RISE, quintic, reference_q
 
     if controller not in CRANK_CONTROLLERS:
         raise ValueError(f"controller must be one of {CRANK_CONTROLLERS}, got {controller!r}")
@@ -508,7 +508,7 @@ def crank(module: GeneratedModule, task: Task, controller: str, duration: float 
                          "(dynamic theta, kinematic psi)")
     robot = task.robot
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
-                        CRANK_Q, dt=DT, substeps=SUBSTEPS, scene=crank_scene(task))
+                        reference_q(task), dt=DT, substeps=SUBSTEPS, scene=crank_scene(task))
     weld = int(plant.mj.equality("hybridgen_grip").id)
     theta_dof = int(plant.mj.joint("hybridgen_crank_theta").dofadr[0])
     psi_dof = int(plant.mj.joint("hybridgen_handle_psi").dofadr[0])
@@ -675,9 +675,9 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
     with SPRING_PLATE_GAINS) or "osc", "impedance" (the force along n = -e_z); lambda_A,des
     ramped to SPRING_PLATE_PRESS over RAMP s, s_K,des = ``dynamic_environment.PLATE_PATH``'s
     line from PLATE_S0 (5 cm at 2 cm/s after MOVE s), phi_des = 0, lambda_R,des = 0, from
-    rest at PLATE_Q on the unloaded plate; friction ``mu``, ``stiff`` the pad-plate contact's
-    2 ms solref."""
-    from .dynamic_environment import PLATE_PATH, PLATE_Q, PLATE_S0, line
+    rest at the task's robot.q_reference on the unloaded plate; friction ``mu``, ``stiff``
+    the pad-plate contact's 2 ms solref."""
+    from .dynamic_environment import PLATE_PATH, PLATE_S0, line, reference_q
 
     if controller not in SPRING_PLATE_CONTROLLERS:
         raise ValueError(f"controller must be one of {SPRING_PLATE_CONTROLLERS}, "
@@ -688,7 +688,7 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
                          "[environment] (dynamic w, kinematic x, y, phi)")
     robot = task.robot
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
-                        PLATE_Q, dt=DT, substeps=SUBSTEPS,
+                        reference_q(task), dt=DT, substeps=SUBSTEPS,
                         scene=spring_plate_scene(task, mu, stiff))
     w_adr = int(plant.mj.joint("hybridgen_plate_slide").qposadr[0])
     params = {"env_params": np.asarray(spec.defaults, dtype=float)}
