@@ -69,6 +69,11 @@ def random_input(port: dict, joints: list[dict], rng: np.random.Generator) -> np
     if checks & {"symmetric", "psd", "spd", "identity_plus_spd"}:
         A = rng.standard_normal((rows, rows))
         return A @ A.T / rows + np.eye(rows)
+    if (rows, cols) == (3, 3) and "a rotation" in port["description"]:
+        # an orientation input (tick_000_pd's R_d): a random rotation, det +1
+        Q, R = np.linalg.qr(rng.standard_normal((3, 3)))
+        Q = Q * np.sign(np.diag(R))
+        return Q if np.linalg.det(Q) > 0 else -Q
     x = rng.uniform(-1.0, 1.0, (rows, cols))
     if "positive" in checks:
         x = rng.uniform(0.5, 2.0, (rows, cols))
