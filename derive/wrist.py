@@ -198,16 +198,22 @@ LOG3_SINE_FLOOR = 1e-12
 1 kHz servo recovers from either way)."""
 
 
-def log3(R: cs.SX) -> cs.SX:
-    """pinocchio.log3 (3): theta = atan2(|u|, (tr R - 1)/2), u = vee(R - R^T)/2 = sin(theta) axis,
-    log3 = theta / sin(theta) u (series of theta / sin theta below SERIES_ANGLE; accurate to
-    rounding for theta < pi - 1e-6, LOG3_SINE_FLOOR at pi)."""
+def log3_angle(R: cs.SX) -> tuple[cs.SX, cs.SX]:
+    """(pinocchio.log3 (3), theta (rad, in [0, pi])): theta = atan2(|u|, (tr R - 1)/2),
+    u = vee(R - R^T)/2 = sin(theta) axis, log3 = theta / sin(theta) u (series of theta / sin theta
+    below SERIES_ANGLE; accurate to rounding for theta < pi - 1e-6, LOG3_SINE_FLOOR at pi, where
+    callers that need the axis refuse: tick_000_pd's ROTATION_ERROR_MARGIN)."""
     u = cs.vertcat(R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]) / 2
     s = cs.norm_2(u)
     theta = cs.atan2(s, (R[0, 0] + R[1, 1] + R[2, 2] - 1) / 2)
     ratio = _series_or(theta * theta, theta / cs.fmax(s, LOG3_SINE_FLOOR),
                        (1.0, 1 / 6, 7 / 360, 31 / 15120, 127 / 604800))
-    return ratio * u
+    return ratio * u, theta
+
+
+def log3(R: cs.SX) -> cs.SX:
+    """pinocchio.log3 (3) of a rotation R (``log3_angle`` without the angle)."""
+    return log3_angle(R)[0]
 
 
 def static_deflection(w: cs.SX, K: np.ndarray, steps: int = 3) -> cs.SX:

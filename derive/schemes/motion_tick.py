@@ -34,6 +34,7 @@ from hybridgen.runtime.core.contract import ROTATION_ERROR_MARGIN
 from ..linalg import min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
+from ..wrist import log3_angle
 from . import general_contact as gc
 from .ticks import tick_000_outputs
 from .unknown_environment import rotation_condition
@@ -58,17 +59,6 @@ PORT_ROTATION_D = Port("1", "", "UNIT_NORM_TOLERANCE - max(max_ij |(R_d^T R_d - 
                        "|det R_d - 1|)", "R_d is a rotation: the tolerance less its largest "
                        "departure from R^T R = 1, det R = 1; <= 0 returns STATUS_INVALID_INPUT",
                        checks=("condition",))
-
-
-def rotation_log(M: cs.SX) -> tuple[cs.SX, cs.SX]:
-    """(log3(M) (3, rad), angle (rad)) of a rotation M: w = vee(M - M^T) / 2 = sin(angle) u,
-    angle = atan2(|w|, (tr M - 1) / 2) in [0, pi] (accurate at every angle, unlike acos),
-    log3 = angle / sin(angle) w (w = 0 at angle 0); ill-conditioned near pi (callers refuse
-    there: ``ROTATION_ERROR_MARGIN``)."""
-    w = 0.5 * cs.vertcat(M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1])
-    s = cs.norm_2(w)
-    angle = cs.atan2(s, 0.5 * (M[0, 0] + M[1, 1] + M[2, 2] - 1))
-    return angle / cs.fmax(s, 1e-300) * w, angle
 
 
 def build_tick_000_pd(task: Task) -> Derived:
@@ -96,7 +86,7 @@ def build_tick_000_pd(task: Task) -> Derived:
     c = gc.contact_stage(task, sym, q, q_dot, v_e)
     fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs)
     oMf = sym.frame_placement()
-    e_R, angle = rotation_log(cs.mtimes(R_d, oMf.R.T))
+    e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
     e = cs.vertcat(p_d - oMf.p, e_R)
     theta_dot_prime_u = a_d + K_P * e + K_V * (v_d - c.theta) - c.T_dot_beta
     osp = operational_space(sym, q_dot)

@@ -34,7 +34,7 @@
  *   panda_plane_force_loop_eval              <= 896 bytes
  *   panda_plane_tick_000_eval                <= 3184 bytes
  *   panda_plane_tick_000_real_eval           <= 4352 bytes
- *   panda_plane_tick_000_pd_eval             <= 3248 bytes
+ *   panda_plane_tick_000_pd_eval             <= 3232 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -959,7 +959,7 @@ int panda_plane_tick_000_real_eval_batch(long n, const panda_plane_tick_000_real
 size_t panda_plane_tick_000_real_sizeof(int which);
 
 /* ==== panda_plane_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3248 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3232 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
