@@ -24,6 +24,7 @@ from hybridgen import view  # noqa: E402  (needs meshcat)
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 WIDTH, HEIGHT = 640, 480
+ATTEMPTS, TRY_SECONDS = 3, 60
 # Each task at a configuration that puts its contact geometry in view; robots with meshes
 # drawn with their collision meshes (1.2 MB pages; the visual ones are 19-29 MB).
 CASES = {
@@ -33,23 +34,47 @@ CASES = {
 }
 
 
-def screenshots(pages: list[Path], profile: Path) -> list[list[str]]:
-    """Render each page (software WebGL, every host name unresolvable) into the same path
-    with .png, one Chromium per page, all at once; returns the console messages each logged."""
+def screenshot(page: Path, profile: Path) -> list[str]:
+    """Render page (software WebGL, every host name unresolvable) into the same path with
+    .png; returns the console messages it logged.
+
+    Headless Chromium now and then writes the screenshot and then never exits, or never
+    finishes its virtual time budget (a CI run hung 90 s on one of four pages that render in
+    3 s here): each try is bounded (--timeout for the page, a wall-clock limit for the
+    process), the file on disk decides whether a try succeeded, and a failed try is repeated."""
     assert CHROMIUM is not None
-    procs = [subprocess.Popen(
-        [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
-         "--enable-unsafe-swiftshader", "--host-resolver-rules=MAP * ~NOTFOUND",
-         f"--user-data-dir={profile / page.stem}", f"--window-size={WIDTH},{HEIGHT}",
-         "--virtual-time-budget=1000", "--enable-logging=stderr", "--v=0",
-         f"--screenshot={page.with_suffix('.png')}", page.as_uri()],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) for page in pages]
-    logs = []
-    for page, proc in zip(pages, procs, strict=True):
-        _, stderr = proc.communicate(timeout=90)
-        assert page.with_suffix(".png").is_file(), stderr[-2000:]
-        logs.append([line for line in stderr.splitlines() if ":CONSOLE" in line])
-    return logs
+    png = page.with_suffix(".png")
+    stderr = ""
+    for attempt in range(ATTEMPTS):
+        png.unlink(missing_ok=True)
+        proc = subprocess.Popen(
+            [CHROMIUM, "--headless", "--no-sandbox", "--use-angle=swiftshader",
+             "--enable-unsafe-swiftshader", "--host-resolver-rules=MAP * ~NOTFOUND",
+             "--disable-dev-shm-usage", "--no-first-run", "--timeout=20000",
+             f"--user-data-dir={profile / f'{page.stem}-{attempt}'}",
+             f"--window-size={WIDTH},{HEIGHT}", "--virtual-time-budget=1000",
+             "--enable-logging=stderr", "--v=0", f"--screenshot={png}", page.as_uri()],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        try:
+            _, stderr = proc.communicate(timeout=TRY_SECONDS)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, stderr = proc.communicate()
+        if complete_png(png):
+            return [line for line in stderr.splitlines() if ":CONSOLE" in line]
+    raise AssertionError(f"no screenshot of {page.name} in {ATTEMPTS} tries: {stderr[-2000:]}")
+
+
+def complete_png(path: Path) -> bool:
+    """Whether path is a PNG that decodes to the whole window."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            img.load()
+            return img.size == (WIDTH, HEIGHT)
+    except (OSError, SyntaxError):
+        return False
 
 
 def pixel_counts(png: Path) -> dict[str, int]:
@@ -82,7 +107,7 @@ def test_page_is_offline():
 @pytest.fixture(scope="module")
 def shots(tmp_path_factory) -> dict[str, tuple[list[str], dict[str, int]]]:
     """Console messages and pixel counts of each task of CASES and of "bad", an empty meshcat
-    scene whose script throws; the pages rendered all at once."""
+    scene whose script throws."""
     if CHROMIUM is None:
         pytest.skip("headless Chromium not installed (Debian: apt-get install chromium)")
     folder = tmp_path_factory.mktemp("view")
@@ -97,7 +122,7 @@ def shots(tmp_path_factory) -> dict[str, tuple[list[str], dict[str, int]]]:
     for name, page in pages.items():
         paths.append(folder / f"{name}.html")
         paths[-1].write_text(hide_legend(page), encoding="utf-8")
-    logs = screenshots(paths, folder)
+    logs = [screenshot(path, folder) for path in paths]
     return {path.stem: (log, pixel_counts(path.with_suffix(".png")))
             for path, log in zip(paths, logs, strict=True)}
 
