@@ -28,6 +28,7 @@ from reference import (
     random_spsd,
     rel_err,
     zoh_pd_gains,
+    zoh_pd_matrices,
     zoh_pd_response,
 )
 
@@ -387,51 +388,136 @@ def push_quantities(push_runs):
     return {name: _push_quantities(task, log) for name, log in push_runs.items()}
 
 
-def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs,
-                                                                     push_quantities):
-    """004's claim a1^r = u_m with u_m the S1 coordinates of the pose PD (push_scenario): in
-    orthonormal S1 coordinates (eps = S1^T e, eta = S1^T psi, S1 = null(T2^T) from Pinocchio
-    on the plant) a^r = S1 u_m + S2 a2 gives the PD loop eps' = eta + f_E,
-    eta' = -k_p eps - k_v eta + f_V with f_E = S1^T n + S1'^T e, f_V = S1'^T psi - S1^T S2 a2:
-    the plate enters only through its acceleration a2 = T2^T a^r (the tip rides it) along
-    S1^T S2, never through its deflection (which u_m = T1^T a_cmd let in: 7.1 mm). The measured
-    eps follows the exact ZOH solution with those forcings held over each sample, on both
-    plates, within G_e dE + G_v dV (``zoh_pd_gains``): dV <= J dt^2 / 2 + 1.25 (dt / 2)
-    max |f_V(k+1) - f_V(k)| (holding f_V), J = 1.25 max |S1^T j| + |S1| |a_d'| with j the
-    plant's held-torque jerk (``held_torque_jerk``, x 1.25 within a sample as for the rod)
-    and |a_d'| <= w^3 amplitude; dE <= J dt^3 / 6 + 1.25 (dt / 2) max |f_E(k+1) - f_E(k)|."""
-    task = load_task(ROOT / "tasks" / "panda_push.toml")
+def _motion_channel(task, log, pq, environment):
+    """The motion channel's sampled error dynamics on the plant (u_m the S1 coordinates of the
+    pose PD less the fed-forward S2 a2, push_scenario): in orthonormal S1 coordinates (eps =
+    S1^T e, eta = S1^T psi, S1 = null(T2^T) from Pinocchio on the plant) a^r = S1 u_m + S2 a2
+    gives eps' = eta + f_E, eta' = -k_p eps - k_v eta + f_V with f_E = S1^T n + S1'^T e,
+    f_V = S1'^T psi - leak, leak = S1^T (S2 a2 - ff): the plate enters only through its
+    acceleration a2 = T2^T a^r (the tip rides it) less the fed-forward ff = S2 a2 of the
+    previous sample, never through its deflection. Returns eps, the forcings, the exact ZOH
+    solution with them held over each sample and the bound G_e dE + G_v dV
+    (``zoh_pd_gains``) on the gap to it: dV <= J dt^2 / 2 + 1.25 (dt / 2)
+    max |f_V(k+1) - f_V(k)|, J = 1.25 max |S1^T j| + |S1| |a_d'| with j the plant's
+    held-torque jerk (``held_torque_jerk``, x 1.25 within a sample as for the rod) and
+    |a_d'| <= w^3 amplitude; dE <= J dt^3 / 6 + 1.25 (dt / 2) max |f_E(k+1) - f_E(k)|."""
     G_e, G_v = zoh_pd_gains(PUSH_KP, PUSH_KD, PUSH_DT)
     dt = PUSH_DT
-    for (name, log), environment in zip(push_runs.items(), PLATES.values(), strict=True):
-        pq = push_quantities[name]
-        S1, S2, e, psi = pq["S1"], pq["S2"], pq["e"], pq["psi"]
-        eps = np.einsum("kij,ki->kj", S1, e)
-        S1_dot = np.gradient(S1, dt, axis=0)
-        a2 = -log["a_r"][:, 2]  # T2^T a^r, T2 = [n; 0], n = (0, 0, -1)
-        f_E = np.einsum("kij,ki->kj", S1, pq["n_log"]) + np.einsum("kij,ki->kj", S1_dot, e)
-        f_V = (np.einsum("kij,ki->kj", S1_dot, psi)
-               - np.einsum("kij,ki->kj", S1, S2) * a2[:, None])
-        predicted = zoh_pd_response(eps[0], S1[0].T @ psi[0], PUSH_KP, PUSH_KD, dt, len(eps),
-                                    d=f_V, d_rate=f_E)
-        plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
-                             State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
-                             environment)
-        jerk = held_torque_jerk(plant, log, None)  # the absolute acceleration, as controlled
-        J = (1.25 * float(np.linalg.norm(np.einsum("kij,ki->kj", S1, jerk), axis=1).max())
-             + PUSH_W ** 3 * PUSH_AMP)
-        change_V = float(np.linalg.norm(np.diff(f_V, axis=0), axis=1).max())
-        change_E = float(np.linalg.norm(np.diff(f_E, axis=0), axis=1).max())
-        dV = J * dt * dt / 2 + 1.25 * dt / 2 * change_V
-        dE = J * dt ** 3 / 6 + 1.25 * dt / 2 * change_E
-        bound = G_e * dE + G_v * dV
-        gap = float(np.linalg.norm(eps - predicted, axis=1).max())
-        peak = float(np.linalg.norm(predicted, axis=1).max())
-        record_error("panda_push", f"{name}: |eps - eps_zoh| / bound", gap / bound, len(eps))
-        record_error("panda_push", f"{name}: |eps - eps_zoh| / peak", gap / peak, len(eps))
-        assert gap <= bound, (name, gap, bound)
+    S1, S2, e, psi = pq["S1"], pq["S2"], pq["e"], pq["psi"]
+    eps = np.einsum("kij,ki->kj", S1, e)
+    S1_dot = np.gradient(S1, dt, axis=0)
+    a2 = -log["a_r"][:, 2]  # T2^T a^r, T2 = [n; 0], n = (0, 0, -1)
+    leak = np.einsum("kij,ki->kj", S1, S2 * a2[:, None] - log["feedforward"])
+    f_E = np.einsum("kij,ki->kj", S1, pq["n_log"]) + np.einsum("kij,ki->kj", S1_dot, e)
+    rate = np.einsum("kij,ki->kj", S1_dot, psi)
+    f_V = rate - leak
+    predicted = zoh_pd_response(eps[0], S1[0].T @ psi[0], PUSH_KP, PUSH_KD, dt, len(eps),
+                                d=f_V, d_rate=f_E)
+    plant = ContactPlant(task.robot.model, task.robot.frame, vertices_of(task),
+                         State(log["q"][0], log["v"][0], log["y"][0], log["y_dot"][0]),
+                         environment)
+    jerk = held_torque_jerk(plant, log, None)  # the absolute acceleration, as controlled
+    J = (1.25 * np.linalg.norm(np.einsum("kij,ki->kj", S1, jerk), axis=1)
+         + PUSH_W ** 3 * PUSH_AMP)
+    change_V = np.linalg.norm(np.diff(f_V, axis=0, append=f_V[-1:]), axis=1)
+    change_E = np.linalg.norm(np.diff(f_E, axis=0, append=f_E[-1:]), axis=1)
+    dV = J * dt * dt / 2 + 1.25 * dt / 2 * change_V  # per sample, to the rate
+    dE = J * dt ** 3 / 6 + 1.25 * dt / 2 * change_E  # per sample, to the error
+    return {"eps": eps, "eta0": S1[0].T @ psi[0], "leak": leak, "rate": rate, "f_E": f_E,
+            "predicted": predicted, "dE": dE, "dV": dV,
+            "gap_bound": G_e * float(dE.max()) + G_v * float(dV.max())}
+
+
+@pytest.fixture(scope="module")
+def push_channels(push_runs, push_quantities):
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    return {name: _motion_channel(task, push_runs[name], push_quantities[name], environment)
+            for name, environment in PLATES.items()}
+
+
+def test_push_motion_channel_follows_the_zoh_solution_on_both_plates(push_runs, push_channels):
+    """004's claim a1^r = u_m with u_m the S1 coordinates of the pose PD less the previous
+    sample's S2 a2 (push_scenario): the measured eps follows the exact ZOH solution of the
+    loop of ``_motion_channel`` (forcings from the plant) on both plates, within its bound."""
+    for name, ch in push_channels.items():
+        gap = float(np.linalg.norm(ch["eps"] - ch["predicted"], axis=1).max())
+        peak = float(np.linalg.norm(ch["predicted"], axis=1).max())
+        record_error("panda_push", f"{name}: |eps - eps_zoh| / bound", gap / ch["gap_bound"],
+                     len(ch["eps"]))
+        record_error("panda_push", f"{name}: |eps - eps_zoh| / peak", gap / peak, len(ch["eps"]))
+        assert gap <= ch["gap_bound"], (name, gap, ch["gap_bound"])
     logs = list(push_runs.values())
     assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 1e-3  # the plates do move differently
+
+
+def _channel_bound(ch):
+    """|eps_k| <= |C A^k x0| + sum_(j<k) |h_(k-1-j)| (|leak_j| + |rate_j|) + |g_(k-1-j)|
+    |f_E,j| + |C A^(k-1-j) e_1| dE_j + |C A^(k-1-j) e_2| dV_j: the triangle inequality on the
+    sampled loop of ``_motion_channel`` (C = [1 0], A, B_d from ``zoh_pd_matrices``; h_m =
+    C A^m B_d its response to a held acceleration, g_m = C A^m [dt; 0] to a held error rate),
+    its forcings and each sample's departure dE_j, dV_j from holding them, all measured on the
+    plant; the sample's own terms, not the run's worst, so that the start's fades. Returns the
+    bound per sample and its leak term alone."""
+    A, B_d = zoh_pd_matrices(PUSH_KP, PUSH_KD, PUSH_DT)
+    steps = len(ch["eps"])
+    rows = np.zeros((steps, 2))  # C A^m
+    rows[0] = [1.0, 0.0]
+    for m in range(1, steps):
+        rows[m] = rows[m - 1] @ A
+    x0 = np.stack([ch["eps"][0], ch["eta0"]])
+    free = np.linalg.norm(rows @ x0, axis=1)
+
+    def convolve(kernel, size):  # sum over j < k of |kernel_(k-1-j)| size_j
+        return np.concatenate([[0.0], np.convolve(np.abs(kernel), size)[:steps - 1]])
+
+    def norm(forcing):
+        return np.linalg.norm(forcing, axis=1)
+
+    leak = convolve(rows @ B_d[:, 0], norm(ch["leak"]))
+    rest = (convolve(rows @ B_d[:, 0], norm(ch["rate"])) + convolve(rows[:, 0] * PUSH_DT,
+            norm(ch["f_E"])) + convolve(rows[:, 0], ch["dE"]) + convolve(rows[:, 1], ch["dV"]))
+    return free + leak + rest, leak
+
+
+def test_push_feedforward_keeps_the_plates_acceleration_out_of_the_motion_channel(
+        push_runs, push_quantities, push_channels):
+    """docs/004 "Closed loop": S1 u_m = a_cmd alone lets the plate's acceleration into the
+    motion channel as the forcing -S1^T S2 a2 (8.5e-4 after 0.6 s on the shaken plate); the
+    previous sample's S2 a2 fed forward (a2 by (15) from the force sensor) leaves
+    leak = S1^T (S2 a2(t_k) - S2 a2(t_(k-1))), one sample's change. After 0.6 s the motion
+    channel |eps| stays within ``_channel_bound`` (derived from the sampled error dynamics with
+    the forcings measured on the plant) on both plates (bound 4.3e-5 light, 4.4e-5 shaken;
+    measured up to 0.76 and 0.79 of it); the bound's leak term is below a tenth of the same
+    term for S1^T S2 a2 unfed (measured 0.024 light, 0.008 = 8 rad/s x dt shaken); without the
+    feed-forward the shaken plate's channel exceeds the fed-forward bound tenfold (8.1e-4)."""
+    for name, ch in push_channels.items():
+        late = push_runs[name]["t"] >= 0.6
+        bound, leak = _channel_bound(ch)
+        channel = np.linalg.norm(ch["eps"], axis=1)
+        record_error("panda_push", f"{name}: motion channel after 0.6 s / derived bound",
+                     float((channel[late] / bound[late]).max()), int(late.sum()))
+        record_error("panda_push", f"{name}: derived bound after 0.6 s", float(bound[late].max()),
+                     int(late.sum()))
+        record_error("panda_push", f"{name}: its leak term after 0.6 s", float(leak[late].max()),
+                     int(late.sum()))
+        S1 = push_quantities[name]["S1"]
+        unfed = dict(ch, leak=ch["leak"] + np.einsum("kij,ki->kj", S1,
+                                                     push_runs[name]["feedforward"]))
+        leak_unfed = _channel_bound(unfed)[1]  # the same term for S1^T S2 a2 itself
+        record_error("panda_push", f"{name}: leak term / its value for S1^T S2 a2",
+                     float(leak[late].max() / leak_unfed[late].max()), int(late.sum()))
+        assert np.all(channel <= bound), name
+        assert leak[late].max() < 0.1 * leak_unfed[late].max(), name
+    shaken = "heavy stiff shaken plate"
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    module = load(ROOT / "generated" / "panda_push")
+    log = push_scenario(module, task, PLATES[shaken], duration=0.9, plate_feedforward=False)
+    late = log["t"] >= 0.6
+    bound = _channel_bound(push_channels[shaken])[0][:len(log["t"])]
+    without = float(log["motion_channel_error"][late].max())
+    record_error("panda_push", "shaken plate, no feed-forward: motion channel after 0.6 s",
+                 without, int(late.sum()))
+    assert without > 10.0 * bound[late].max(), (without, bound[late].max())
 
 
 def test_push_s1_coordinates_keep_the_deflection_out_of_the_path(push_runs, push_quantities):
@@ -439,8 +525,9 @@ def test_push_s1_coordinates_keep_the_deflection_out_of_the_path(push_runs, push
     e = S1 eps + T2 e_n with T1^T S1 = 1, that leaves eps = -T1^T T2 e_n: the plate's
     deflection e_n (7.5 mm, which the force channel must allow) along the path. In S1
     coordinates the deflection is invisible to the PD (S1^T T2 = 0). Measured on the light
-    plate after 0.5 s: the tangential path error stays below 0.05 mm on average (0.009 mm) and
-    the orientation error below 0.1 deg (0.037 deg), against the -T1^T T2 e_n the T1^T
+    plate after 0.5 s: the tangential path error stays below 0.05 mm on average (0.0018 mm;
+    0.009 mm without the plate's feed-forward) and the orientation error below 0.1 deg
+    (0.0016 deg; 0.037 deg without), against the -T1^T T2 e_n the T1^T
     command would settle at (> 5 mm, > 1.5 deg, computed here from the plant's T1 and e_n)."""
     log, pq = push_runs["light soft plate"], push_quantities["light soft plate"]
     late = log["t"] >= 0.5

@@ -16,6 +16,7 @@ from hybridgen.derive.task import TaskError, load_task
 from hybridgen.runtime import InputError, load
 from hybridgen.runtime.scenarios.common import reference_configuration
 from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
+from hybridgen.runtime.scenarios.sweep import SCENARIOS
 from hybridgen.runtime.scenarios.wrist import PLATES, wrist_push_scenario
 from hybridgen.runtime.simulation import State, TranslatingEnvironment, WristPlant, rest_state
 from hybridgen.runtime.simulation.wrist import END_EFFECTOR_FRAME
@@ -256,7 +257,7 @@ def test_wrist_closed_loop_obeys_14_and_15_with_the_realised_f_r(runs):
 def test_controlled_force_is_the_command_on_both_plates(runs):
     """(15)'s controlled force f2^c + (Phi22^r)^-1 a2^r against u_f = 15 N after 0.6 s:
     the rigid robot 1e-12 on both plates (measured 4e-14); the wrist within 1e-3 N (measured
-    3.5e-5 N light, 1.8e-4 N shaken: S2^T (f^r - f^r_cmd), the arm's inner loop), while the
+    3.5e-5 N light, 1.6e-4 N shaken: S2^T (f^r - f^r_cmd), the arm's inner loop), while the
     contact force itself moves with the plate (the shaken one swings it by > 0.02 N on the
     wrist, > 0.2 N on the rigid robot, whose mass along the normal is larger)."""
     for name in PLATES:
@@ -275,12 +276,15 @@ def test_controlled_force_is_the_command_on_both_plates(runs):
 
 def test_inner_loop_realises_the_law_and_the_motion_channel_settles(runs):
     """The arm makes the spring transmit f^r_cmd within 0.02 N, N m after 0.6 s (measured
-    4.0e-3 light, 4.3e-3 shaken; 2.4 at the start, where the slide's initial velocity
-    command meets E at rest), and the motion channel (S1 coordinates: |S1^T e| on the wrist,
-    |Pi e| on the rigid robot) settles below 2e-3 on both plates (wrist 3.5e-5, 8.0e-4; rigid
-    1.6e-4, 8.5e-4); the two plates' histories differ after 0.6 s by < 2e-3 (wrist 7.6e-4,
-    rigid 8.2e-4: the plate's acceleration through S1^T S2 a2) while the plates' motions
-    differ by > 5 mm."""
+    4.0e-3 on both plates; 2.4 at the start, where the slide's initial velocity command meets
+    E at rest), and the motion channel (S1 coordinates of the PD less the previous sample's
+    S2 a2: |S1^T e| on the wrist, |Pi e| on the rigid robot) settles within the sweep's
+    criterion (``SCENARIOS``' motion_error, 1e-3) on both plates (wrist 3.5e-5, 4.2e-5; rigid
+    2.8e-5, 3.5e-5, inside the bound derived from its error dynamics in
+    tests/test_unknown_environment.py, 4.4e-5); the two plates' histories differ after 0.6 s
+    by less than that criterion too (wrist 1.5e-5, rigid 1.1e-5: the plate's acceleration
+    fed forward, 7.6e-4 and 8.2e-4 without) while the plates' motions differ by > 5 mm."""
+    criterion = SCENARIOS["unknown_env_control"].tolerances["motion_error"]
     for robot in ("rigid", "wrist"):
         logs = [runs[robot, name] for name in PLATES]
         late = logs[0]["t"] >= SETTLED
@@ -288,13 +292,13 @@ def test_inner_loop_realises_the_law_and_the_motion_channel_settles(runs):
             channel = float(log["motion_channel_error"][late].max())
             record_error(robot, f"motion channel after {SETTLED} s ({name})", channel,
                          int(late.sum()))
-            assert channel < 2e-3, (robot, name, channel)
+            assert channel < criterion, (robot, name, channel)
             if robot == "wrist":
                 assert log["inner_force_error"][late].max() < 0.02, name
         apart = float(np.abs(logs[0]["motion_channel_error"]
                              - logs[1]["motion_channel_error"])[late].max())
         record_error(robot, "motion channel light - shaken", apart, int(late.sum()))
-        assert apart < 2e-3, (robot, apart)
+        assert apart < criterion, (robot, apart)
         assert np.abs(logs[0]["s"] - logs[1]["s"]).max() > 5e-3
 
 

@@ -197,20 +197,26 @@ def push_scenario(
     force_gain: float = 2.0,
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     q0: np.ndarray | None = None,
+    plate_feedforward: bool = True,
 ) -> Log:
     """Run 004's task: one vertex (the tool tip) on a plate with unknown mass-spring-damper
     dynamics; the tip slides on the plate and turns, the controller (13) knows nothing of the
     plate. u_m commands the tangential acceleration a1^r: the S1 coordinates of the pose PD
-    a_cmd = a_d + kd (v_d - v) + kp e (least squares S1 u_m = a_cmd, so that S1 u_m is a_cmd's
-    orthogonal projection on the freedoms and the plate's deflection along the normal, which
-    the force channel must allow, never enters; docs/004 "Closed loop"); u_f the
+    a_cmd = a_d + kd (v_d - v) + kp e less the tip's acceleration along the constraint,
+    S1 u_m = a_cmd - S2 a2 by least squares (S1 u_m is the orthogonal projection on the
+    freedoms, so the plate's deflection along the normal, which the force channel must allow,
+    never enters; S2 a2 the previous sample's, a2 = Phi22^r (u_f - f2^c) by (15) from the force
+    sensor's alpha and that sample's S2, Phi22^r, u_f; docs/004 "Closed loop"; without
+    ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration reaches the path through
+    S1^T S2 a2); u_f the
     environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus integral
     action on the measured contact force). Logged: the motion channel's error |Pi e| (Pi the
     orthogonal projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T a_cmd would
     drive to zero), tangential tracking error, contact force, plate motion, the residuals of
     (14) and (15), the controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``), the frame's
-    acceleration a^r, the plant's state (q, v, y, y_dot) and held torque, the desired pose,
-    velocity and acceleration and the force integral."""
+    acceleration a^r, the fed-forward S2 a2 (``feedforward``), the plant's state (q, v, y,
+    y_dot) and held torque, the desired pose, velocity and acceleration and the force
+    integral."""
     vertices = vertices_of(task)
     contact = task.contact
     assert contact is not None and contact.normals is not None
@@ -225,9 +231,10 @@ def push_scenario(
     zeros6 = np.zeros(6)
     integral = 0.0
     last: dict[str, float] = {}
+    feedforward = zeros6  # S2 a2 of the previous sample (none before the first)
 
     def controller(t: float, x: State) -> np.ndarray:
-        nonlocal integral
+        nonlocal integral, feedforward
         c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)  # the plate's motion is unknown
         S1, T2 = c["T"], c["N"].reshape(6, -1)
         oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
@@ -237,7 +244,8 @@ def push_scenario(
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
         e = pose_error(p_d, oMf0[:3, :3], oMf)
         a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
-        u_m = np.linalg.lstsq(S1, a_cmd, rcond=None)[0]  # S1 coordinates of the command
+        # S1 coordinates of the command less the plate's acceleration (previous sample)
+        u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
             integral += dt * (f_d - last["alpha"])
@@ -250,11 +258,15 @@ def push_scenario(
         a1 = out["T1"].T @ a_r
         a2 = T2.T @ a_r
         f2_c = out["S2"].reshape(6, -1).T @ dyn.f_c
-        combined = f2_c + np.linalg.solve(np.reshape(out["Phi_22_r"], (a2.size, a2.size)), a2)
+        Phi_22 = np.reshape(out["Phi_22_r"], (a2.size, a2.size))
+        combined = f2_c + np.linalg.solve(Phi_22, a2)
+        ff = feedforward
+        if plate_feedforward:  # a2 by (15) from the sensor's alpha = f2^c, for the next sample
+            feedforward = out["S2"].reshape(6, -1) @ (Phi_22 @ (u_f - dyn.alpha[:1]))
         e_t = e[:3] - normal * (normal @ e[:3])
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
-                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r,
+                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r, feedforward=ff,
                 orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
                 combined=combined[0],
                 motion_residual=relative(a1, u_m),

@@ -132,11 +132,14 @@ def wrist_push_scenario(
     inner_kv: float = INNER_KV,
     q0: np.ndarray | None = None,
     generated: bool = True,
+    plate_feedforward: bool = True,
 ) -> Log:
     """Run 004's push with the end effector of ``task``'s [robot.wrist] on the plate
     ``environment`` (unknown to the controller): E slides +-5 cm at 3 rad/s with its
-    orientation held, u_m = S1^T (a_d + kd (v_d - v^r) + kp e) (S1 orthonormal: the S1
-    coordinates of the command, as ``push_scenario``), logged motion channel |S1^T e|,
+    orientation held, u_m = S1^T (a_d + kd (v_d - v^r) + kp e - S2 a2) (S1 orthonormal: the S1
+    coordinates of the command less E's acceleration along the constraint, as
+    ``push_scenario``; a2 = T2^T a^r from the accelerometer the inner loop reads, and S2, both
+    the previous sample's; none without ``plate_feedforward``), logged motion channel |S1^T e|,
     u_f = u_f_target(t) + force_gain * integral of (u_f_target - alpha) (the previous sample's
     contact force), f^r_cmd and the arm's torque from the generated ``wrist_tick`` (the law and
     the inner loop of the module docstring, gains ``inner_kp``, ``inner_kv``), or with
@@ -175,9 +178,10 @@ def wrist_push_scenario(
     integral = 0.0
     last: dict[str, np.ndarray] = {}
     zeros3 = np.zeros(3)
+    feedforward = np.zeros(6)  # S2 a2 of the previous sample (none before the first)
 
     def controller(t: float, x: State) -> np.ndarray:
-        nonlocal integral
+        nonlocal integral, feedforward
         q, v = x.q[:robot.nq], x.v[:nv]
         ee = plant.end_effector(x)  # encoders, the wrist's sensor and E's pose
         R_e = ee.oMe.rotation
@@ -188,7 +192,7 @@ def wrist_push_scenario(
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros3])
         e = pose_error(p_d, oMe0.rotation, ee.oMe.homogeneous)
         a_cmd = a_d + kd * (v_d - ee.v) + kp * e
-        u_m = S1.T @ a_cmd  # S1 coordinates of the command (S1 orthonormal, as push_scenario)
+        u_m = S1.T @ (a_cmd - feedforward)  # S1 coordinates (S1 orthonormal, as push_scenario)
         f_d = u_f_target(t)
         if "alpha" in last:
             integral += dt * (f_d - float(last["alpha"][0]))
@@ -214,6 +218,9 @@ def wrist_push_scenario(
         u_f_real = S2.T @ f_r + np.linalg.solve(Phi22, T2.T @ b_r)
         a1, a2, f2_c = T1.T @ a_r, T2.T @ a_r, S2.T @ dyn.f_c
         combined = f2_c + np.linalg.solve(Phi22, a2)
+        ff = feedforward
+        if plate_feedforward:  # E's measured a2 along S2, for the next sample
+            feedforward = S2 @ a2
         log.add(t=t, alpha=dyn.alpha[0], s=x.y[0], u_f=u_f[0], u_m=u_m, combined=combined[0],
                 motion_channel_error=np.linalg.norm(S1.T @ e), t1_error=np.linalg.norm(T1.T @ e),
                 pose_error=np.linalg.norm(e[:3]),
@@ -227,7 +234,7 @@ def wrist_push_scenario(
                 deflection=np.linalg.norm(plant.deflection(x)[:3]), f_r=f_r, f_r_cmd=f_cmd,
                 q=x.q.copy(), v=x.v.copy(), y=x.y.copy(), y_dot=x.y_dot.copy(), tau=tau,
                 integral=integral, R_e=R_e, p_e=ee.oMe.translation.copy(), v_r=ee.v, S1=S1,
-                T2=T2, a_r_prev=a_prev)
+                T2=T2, a_r_prev=a_prev, feedforward=ff)
         return tau
 
     simulate(plant, controller, state0, dt, duration)
