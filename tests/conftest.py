@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections import defaultdict
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from reference import example_robots
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
 # (task, function) looked up as module[function] during the session: tests/test_coverage.py
 # fails for a generated function no test looks up (a lookup is how a test calls one; the C
@@ -45,6 +49,21 @@ def _record_lookups():
 def pytest_collection_modifyitems(session, config, items):
     """tests/test_coverage.py runs last: it reads what every other test looked up."""
     items.sort(key=lambda item: item.nodeid.startswith("tests/test_coverage.py"))
+
+
+@functools.cache
+def _q_reference(name: str) -> tuple[float, ...]:
+    from hybridgen.derive.task import load_task
+
+    q = load_task(TASKS / f"{name}.toml").q_reference
+    assert q is not None, f"tasks/{name}.toml declares no robot.q_reference"
+    return q
+
+
+def q_reference(name: str) -> np.ndarray:
+    """tasks/<name>.toml's robot.q_reference (nq, rad or m; a fresh array each call): the
+    tests start where the task says its contact is met, not from a copy of it."""
+    return np.array(_q_reference(name))
 
 
 # (robot, quantity) -> [worst relative error, number of states]; printed in the summary.

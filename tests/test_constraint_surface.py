@@ -24,12 +24,12 @@ from hybridgen.runtime.scenarios.surfaces import (
 )
 from hybridgen.runtime.simulation import State, SurfacePlant
 
-from conftest import record_error
+from conftest import q_reference, record_error
 from reference import rel_err, zoh_pd_response
 
 ROOT = Path(__file__).resolve().parents[1]
-UR5_SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
-UR5_PLANE_Q = np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2])
+UR5_SPHERE_Q = q_reference("ur5_sphere")
+UR5_PLANE_Q = q_reference("ur5_figure8")
 PLANE_U = np.array([0.396548, 0.251272, 1.570796, -0.2, 2.741593])
 EXAMPLES = {  # task, reference q, a point inside the domain to sample around
     "cartesian3_peg": (np.zeros(3), np.array([0.2])),

@@ -23,13 +23,13 @@ from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.scenarios.environments import SpecEnvironment, robot_on_environment
 from hybridgen.runtime.simulation import CoupledPlant, State
 
-from conftest import record_error
+from conftest import q_reference, record_error
 from reference import rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
 CASES = {  # task: (q near the reference point, s at the reference point, s spread)
-    "ur5_crank": (np.array([0, -1.2, 1.5, -0.3, 1.57, 0]), np.array([0.0, 0.0]), 0.4),
-    "ur5_spring_plate": (np.array([0.3, -1.6, 1.6, -1.57, -1.57, 0]),
+    "ur5_crank": (q_reference("ur5_crank"), np.array([0.0, 0.0]), 0.4),
+    "ur5_spring_plate": (q_reference("ur5_spring_plate"),
                          np.array([0.0, 0.421, 0.245, 0.0]), 0.03),
     "panda_rigid_plane": (np.array([0, -0.3, 0, -2.2, 0, 2.0, 0.785]),
                           np.array([0.48, 0.0, 0.0]), 0.05),

@@ -27,7 +27,7 @@ from hybridgen.runtime.simulation import (
     simulate,
 )
 
-from conftest import record_error
+from conftest import q_reference, record_error
 from reference import PANDA_READY
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -82,7 +82,7 @@ def test_surface_plant_conserves_kinetic_energy_without_gravity():
     data = model.createData()
     plant = SurfacePlant(model, task.robot.frame, numeric_surface(task.surface))
     u0, ud0 = np.zeros(3), np.array([0.4, -0.3, 0.5])
-    q0 = plant.place(u0, np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]))
+    q0 = plant.place(u0, q_reference("ur5_sphere"))
     _, J_A, _, _ = plant.kinematics(q0, np.zeros(6))
     v0 = np.linalg.solve(J_A, plant.J_r(u0) @ ud0)
     drifts = []

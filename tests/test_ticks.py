@@ -18,6 +18,7 @@ from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.scenarios.surfaces import numeric_surface
 from hybridgen.runtime.simulation import SurfacePlant
 
+from conftest import q_reference
 from reference import PANDA_READY, random_spd, random_spsd, rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -26,9 +27,9 @@ TICKS = {"tick_000": ("contact", "force_loop", "decoupled_control"),
 TASKS = {"panda_rod": "tick_000", "panda_plane": "tick_000", "ur5_figure8": "tick_001",
          "ur5_sphere": "tick_001"}
 SURFACE_STATES = {  # task: (reference q, u to sample around) as in test_constraint_surface
-    "ur5_figure8": (np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2]),
+    "ur5_figure8": (q_reference("ur5_figure8"),
                     np.array([0.396548, 0.251272, 1.570796, -0.2, 2.741593])),
-    "ur5_sphere": (np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0]), np.zeros(3)),
+    "ur5_sphere": (q_reference("ur5_sphere"), np.zeros(3)),
 }
 STATES = 16
 

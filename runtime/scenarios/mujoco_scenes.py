@@ -39,15 +39,15 @@ baselines with N the two contacts' wrench basis.
 Paper 001's Example 2 (``sphere``, tasks/ur5_sphere.toml, as ``surfaces.cole_scenario``
 runs it on ``SurfacePlant``): the UR5's tool0 on a fixed MuJoCo sphere of the task's radius r
 about its centre c (a ``TIP_RADIUS`` sphere tip touching it at tool0's origin at u = 0,
-``SPHERE_Q``); lambda_d = (0, 0, f_d), f_d ramped to ``SPHERE_FORCE`` over ``RAMP`` s, u_d =
-(``SPHERE_RATE`` (t - ``MOVE``), 0, 0) after ``MOVE`` s. ``generated`` is ``cole_control``
-(24) on generated/ur5_sphere (the MuJoCo wrench as f_meas, ``COLE_GAINS``); the baselines
-track the pose phi(u_d) (position on the sphere, roll-pitch-yaw g + u_d) with the force along
-the inward normal at the tool's position.
+the task's robot.q_reference); lambda_d = (0, 0, f_d), f_d ramped to ``SPHERE_FORCE`` over
+``RAMP`` s, u_d = (``SPHERE_RATE`` (t - ``MOVE``), 0, 0) after ``MOVE`` s. ``generated`` is
+``cole_control`` (24) on generated/ur5_sphere (the MuJoCo wrench as f_meas, ``COLE_GAINS``);
+the baselines track the pose phi(u_d) (position on the sphere, roll-pitch-yaw g + u_d) with
+the force along the inward normal at the tool's position.
 
 Paper 001's Example 3 (``figure8``, tasks/ur5_figure8.toml): a fixed MuJoCo box whose face is
-the task's plane y = a x + b z + c through tool0's origin at ``FIGURE8_Q``, the sphere tip on
-it; lambda_d = f_d ramped to ``FIGURE8_FORCE``, after ``MOVE`` s the figure 8 of
+the task's plane y = a x + b z + c through tool0's origin at the task's robot.q_reference,
+the sphere tip on it; lambda_d = f_d ramped to ``FIGURE8_FORCE``, after ``MOVE`` s the figure 8 of
 ``surfaces.figure8_trajectory`` (``FIGURE8_SIZE``, ``FIGURE8_OMEGA``) about the start's u,
 angles held. ``generated``: ``cole_control`` on generated/ur5_figure8; the baselines track
 phi(u_d) with the force along the plane's normal. ``generated_tie`` (the sphere) adds
@@ -122,11 +122,9 @@ ROD_END_RADIUS = 0.01  # m: the rod's radius (tasks/panda_rod.toml)
 F_PUSH, RAMP, SETTLE = 15.0, 0.2, 0.5  # N (push_scenario's u_f target), s, s
 AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
 PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
-SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])  # rad: the UR5 at u = 0 (the task file)
 SPHERE_RATE, MOVE, SPHERE_FORCE = 0.3, 0.5, 2.0  # rad/s (001 Ex. 2's u_d = 0.3 t), s, N
 SPHERE_CONTROLLERS = ("generated", "generated_tie", "osc", "impedance")
 COLE_GAINS = (K_P, K_V, 5.0)  # k_p (s^-2), k_v (s^-1) as the baselines; k_f (s^-1) cole_scenario's
-FIGURE8_Q = np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2])  # rad: the UR5 on the plane (task file)
 FIGURE8_SIZE, FIGURE8_OMEGA, FIGURE8_FORCE = 0.1, 1.0, 1.0  # m, rad/s, N (001 Example 3)
 PUSH_SCENES = {"mu=0": (0.0, False), "mu=0.3": (0.3, False), "mu=0.3, stiff contact": (0.3, True)}
 
@@ -852,7 +850,10 @@ def plane_scene(normal: np.ndarray, mu: float, stiff: bool) -> Scene:
 def figure8(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
             stiff: bool = False, duration: float = 3.0, scene: str = "") -> SceneRun:
     """001 Example 3 on MuJoCo (module docstring): ``controller`` ("generated" is
-    ``cole_control``), friction ``mu``, ``duration`` s from rest at FIGURE8_Q."""
+    ``cole_control``), friction ``mu``, ``duration`` s from rest at the task's
+    robot.q_reference (on the plane)."""
+    from .dynamic_environment import reference_q
+
     if controller not in ("generated", "osc", "impedance"):
         raise ValueError(f"controller must be generated, osc or impedance, got {controller!r}")
     spec = task.surface
@@ -865,7 +866,8 @@ def figure8(module: GeneratedModule, task: Task, controller: str, mu: float = 0.
     n = np.array([-a, 1.0, -b]) / np.linalg.norm([-a, 1.0, -b])
     robot = task.robot
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
-                        FIGURE8_Q, dt=DT, substeps=SUBSTEPS, scene=plane_scene(n, mu, stiff))
+                        reference_q(task), dt=DT, substeps=SUBSTEPS,
+                        scene=plane_scene(n, mu, stiff))
     R0, p0 = plant.placement()
     u_ref = np.concatenate([p0[[0, 2]], pin.rpy.matrixToRpy(R0)])
     path = figure8_trajectory(u_ref, FIGURE8_SIZE, FIGURE8_OMEGA)
@@ -921,8 +923,10 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
            stiff: bool = False, duration: float = 2.0, scene: str = "") -> SceneRun:
     """001 Example 2 on MuJoCo (module docstring): ``controller`` one of SPHERE_CONTROLLERS
     ("generated" is ``cole_control``, "generated_tie" the same with ``virtual_tie`` as
-    lambda_d on the two tie columns), friction ``mu``, ``duration`` s from rest at SPHERE_Q
-    (u = 0)."""
+    lambda_d on the two tie columns), friction ``mu``, ``duration`` s from rest at the task's
+    robot.q_reference (u = 0)."""
+    from .dynamic_environment import reference_q
+
     if controller not in SPHERE_CONTROLLERS:
         raise ValueError(f"controller must be one of {SPHERE_CONTROLLERS}, got {controller!r}")
     spec = task.surface
@@ -934,7 +938,7 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
     g = np.array([k["g1"], k["g2"], k["g3"]])
     robot = task.robot
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
-                        SPHERE_Q, dt=DT, substeps=SUBSTEPS,
+                        reference_q(task), dt=DT, substeps=SUBSTEPS,
                         scene=sphere_scene(c, r, mu, stiff))
 
     def u_of(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
