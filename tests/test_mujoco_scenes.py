@@ -228,13 +228,15 @@ def test_crank_motion_control_tracks_and_the_model_predicts_mujoco():
     tool0 through a free vertical hinge), 1.5 s of the quintic rise: motion_control (22)
     tracks theta_des to 1 mrad (measured 0.05 mrad) where the OSC and the impedance, which do
     not model the crank, lag by more than 20 times as much (measured 10 mrad: 1.2 mm at the
-    handle), and keeps the reactions lambda_R below 0.05 (measured 0.004 N; the OSC 0.33,
+    handle), and keeps the reactions lambda_R below 0.05 (measured 0.005 N; the OSC 0.33,
     the impedance 1.5). 003's split holds on MuJoCo's plant: the active torque (23) the law
     takes, B_E a_D,ref + n_E, is the crank's constraint torque in MuJoCo to 5 mN m (measured
-    0.5 of 0.31 N m), and the generated coupled_dynamics ((10)-(11)) predicts MuJoCo's crank
-    acceleration to 1 % of its largest under (22)'s torques (measured 0.2 %, lambda_A to
-    0.25 mN m) and to 5 % under the baselines' (measured 0.6 % under the OSC's, 2.2 % under
-    the impedance's, which leaves 1.5 N of reactions; docs/mujoco.md), lambda_A to 5 mN m."""
+    0.6 of 0.31 N m), and the generated coupled_dynamics ((10)-(11)) predicts MuJoCo's crank
+    acceleration to 1 % of its largest under every controller's torques (measured 0.2 %:
+    the Euler step's implicit hinge damping b_c h / I_c and the tick's mean acceleration;
+    with MuJoCo's default solimp on the weld 0.6 % under the OSC's, 3.2 % under the
+    impedance's, which leaves 1.5 N of reactions; docs/mujoco.md), lambda_A to 1 mN m
+    (measured 0.25)."""
     task = load_task(ROOT / "tasks" / "ur5_crank.toml")
     module = load(ROOT / "generated" / "ur5_crank")
     f = {c: ms.crank(module, task, c, 1.5).figures for c in ms.CRANK_CONTROLLERS}
@@ -246,9 +248,8 @@ def test_crank_motion_control_tracks_and_the_model_predicts_mujoco():
         assert f[c]["lambda_R_max"] > 0.1, (c, f[c])
     assert g["lambda_R_max"] < 0.05 and g["lambda_A_gap"] < 5e-3, g
     for c, h in f.items():
-        assert h["model_acc_gap"] < 0.05 * h["acc_max"], (c, h)
-        assert h["model_lambda_A_gap"] < 5e-3, (c, h)
-    assert g["model_acc_gap"] < 0.01 * g["acc_max"], g
+        assert h["model_acc_gap"] < 0.01 * h["acc_max"], (c, h)
+        assert h["model_lambda_A_gap"] < 1e-3, (c, h)
     with pytest.raises(ValueError, match="controller"):
         ms.crank(module, task, "force_control", duration=0.01)
     with pytest.raises(ValueError, match="ur5_crank"):

@@ -409,6 +409,12 @@ def parallel_figures(log: Log, behind: float) -> dict[str, float]:
 CRANK_HANDLE = (0.01, 1e-6)  # kg, kg m^2: the handle body between the crank and the weld
 CRANK_CONTROLLERS = ("motion_control", "osc", "impedance")
 CRANK_GAINS = {"K_PD": K_P, "K_VD": K_V, "K_P": K_P, "K_V": K_V, "K_FR": 0.5}  # s^-2, s^-1, 1
+# the grip's solimp (d0, d_width, width, midpoint, power): impedance d = 0.9999 at any violation.
+# MuJoCo solves a soft constraint's force from (A + R) f = a_ref - a_0 with R = (1 - d)/d diag(A),
+# so its default d = 0.9-0.95 lets the weld give 5-11 % of the acceleration the rigid grip of
+# 003's model forbids, whatever solref (measured: the crank's acceleration under the impedance's
+# torques 3.2 % off coupled_dynamics with the default, 2.8 % with solref 1 ms, 0.22 % with this)
+HARD_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 
 
 def crank_scene(task: Task) -> Scene:
@@ -416,8 +422,9 @@ def crank_scene(task: Task) -> Scene:
     c = (the frame's origin at the start) - rho e_x, its inertia about the axis I_c and
     damping b_c (the task's defaults; the handle's m rho^2 taken off I_c), a handle body at
     radius rho on a second vertical hinge (the handle turns in the gripper: MuJoCo's angle is
-    psi - theta) welded to the operational frame's body at its start pose (stiff solref);
-    dense constraint Jacobians (``weld_wrench`` reads them)."""
+    psi - theta) welded to the operational frame's body at its start pose (stiff solref,
+    ``HARD_SOLIMP``: as rigid as 003's model takes the grip); dense constraint Jacobians
+    (``weld_wrench`` reads them)."""
     spec_env = task.environment
     assert spec_env is not None
     k = {name: float(v) for name, v in dict(spec_env.source["constants"]).items()}
@@ -459,6 +466,7 @@ def crank_scene(task: Task) -> Scene:
         weld.name1, weld.name2 = "hybridgen_handle", body.name
         weld.data = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]  # relpose: identity
         weld.solref = list(STIFF_SOLREF)
+        weld.solimp = list(HARD_SOLIMP)
         marks = []
         # the grip is the weld: two marks whose collision bits match nothing (contype =
         # conaffinity = 0 would make them visual, which the importer discards)
