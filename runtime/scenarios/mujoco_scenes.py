@@ -139,6 +139,45 @@ class SceneRun:
     figures: dict[str, float]
 
 
+PLATE_HALF = (0.2, 0.2, 0.01)  # m: the plates' half sizes (their faces 40 x 40 cm)
+
+
+def sprung_plate(spec: mujoco.MjSpec, face: np.ndarray, normal: np.ndarray, axis: np.ndarray,
+                 plate: tuple[float, float, float]) -> mujoco.MjsGeom:
+    """A PLATE_HALF box on a slide joint along ``axis`` (world), its face through ``face``
+    (world, m) with ``normal`` (world, the direction the tool pushes into it), ``plate`` =
+    (mass kg, stiffness N/m, damping N s/m) as its mass and the joint's spring and damper,
+    gravity compensated; its com at its centre, under the face (ipos 0; left unset, MjSpec's
+    NaN makes MuJoCo 3.3 put it at the body's pos again, 0.8 m away: nothing of a sliding
+    body's dynamics changes, but MuJoCo's invweight0 becomes 1/(3m), the average over three
+    directions of which the slide allows one, instead of the exact 1/m of a "simple" body,
+    and with it the contacts' diagApprox and regularisation R = (1 - d)/d diagApprox).
+    Returns the face's geom."""
+    n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
+    mass, stiffness, damping = plate
+    body = spec.worldbody.add_body()
+    body.name = "hybridgen_plate"
+    body.pos = list(np.asarray(face, dtype=float) + n * PLATE_HALF[2])
+    body.mass = mass
+    body.ipos = [0.0, 0.0, 0.0]
+    body.inertia = [0.01, 0.01, 0.01]
+    body.explicitinertial = True
+    body.gravcomp = 1.0
+    joint = body.add_joint()
+    joint.name = "hybridgen_plate_slide"
+    joint.type = mujoco.mjtJoint.mjJNT_SLIDE
+    joint.axis = list(np.asarray(axis, dtype=float))
+    joint.stiffness = stiffness
+    joint.damping = damping
+    geom = body.add_geom()
+    geom.name = "hybridgen_plate_face"
+    geom.type = mujoco.mjtGeom.mjGEOM_BOX
+    geom.size = list(PLATE_HALF)
+    R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n)
+    geom.quat = [R.w, R.x, R.y, R.z]
+    return geom
+
+
 def plate_scene(normal: np.ndarray, mu: float, stiff: bool,
                 plate: tuple[float, float, float] = PLATE) -> Scene:
     """A plate on a spring along ``normal`` (world, the direction the tool pushes) under a
@@ -147,8 +186,6 @@ def plate_scene(normal: np.ndarray, mu: float, stiff: bool,
     default or the stiff (2 ms) solref."""
     n = np.asarray(normal, dtype=float) / np.linalg.norm(normal)
     solref = STIFF_SOLREF if stiff else DEFAULT_SOLREF
-    mass, stiffness, damping = plate
-    half = (0.2, 0.2, 0.01)  # m
 
     def add(spec: mujoco.MjSpec, body: mujoco.MjsBody,
             oMf: pin.SE3) -> tuple[Sequence[str], Sequence[str]]:
@@ -157,25 +194,7 @@ def plate_scene(normal: np.ndarray, mu: float, stiff: bool,
         tip.type = mujoco.mjtGeom.mjGEOM_SPHERE
         tip.size = [TIP_RADIUS, 0.0, 0.0]
         tip.pos = list(oMf.rotation.T @ (-n * TIP_RADIUS))  # lowest point along n: the TCP
-        plate = spec.worldbody.add_body()
-        plate.name = "hybridgen_plate"
-        plate.pos = list(oMf.translation + n * half[2])  # top face through the TCP
-        plate.mass = mass
-        plate.inertia = [0.01, 0.01, 0.01]
-        plate.explicitinertial = True
-        plate.gravcomp = 1.0
-        joint = plate.add_joint()
-        joint.name = "hybridgen_plate_slide"
-        joint.type = mujoco.mjtJoint.mjJNT_SLIDE
-        joint.axis = list(n)
-        joint.stiffness = stiffness
-        joint.damping = damping
-        face = plate.add_geom()
-        face.name = "hybridgen_plate_face"
-        face.type = mujoco.mjtGeom.mjGEOM_BOX
-        face.size = list(half)
-        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n)
-        face.quat = [R.w, R.x, R.y, R.z]
+        face = sprung_plate(spec, oMf.translation, n, n, plate)  # top face through the TCP
         for g in (tip, face):
             set_contact(g, mu, solref)
         return (tip.name,), (face.name,)
@@ -645,28 +664,9 @@ def spring_plate_scene(task: Task, mu: float, stiff: bool) -> Scene:
         pad.type = mujoco.mjtGeom.mjGEOM_BOX
         pad.size = [PAD_HALF, PAD_HALF, PAD_THICKNESS / 2]
         pad.pos = [0.0, 0.0, -PAD_THICKNESS / 2]
-        n = oMf.rotation[:, 2]  # the pad's normal, into the plate
-        half = (0.2, 0.2, 0.01)
-        plate = spec.worldbody.add_body()
-        plate.name = "hybridgen_plate"
-        plate.pos = list(oMf.translation + n * half[2])
-        plate.mass = m_p
-        plate.ipos = [0.0, 0.0, 0.0]
-        plate.inertia = [0.01, 0.01, 0.01]
-        plate.explicitinertial = True
-        plate.gravcomp = 1.0
-        joint = plate.add_joint()
-        joint.name = "hybridgen_plate_slide"
-        joint.type = mujoco.mjtJoint.mjJNT_SLIDE
-        joint.axis = [0.0, 0.0, -1.0]  # the task's w: the plate pushed down
-        joint.stiffness = k_p
-        joint.damping = b_p
-        face = plate.add_geom()
-        face.name = "hybridgen_plate_face"
-        face.type = mujoco.mjtGeom.mjGEOM_BOX
-        face.size = list(half)
-        R = pin.Quaternion.FromTwoVectors(np.array([0.0, 0.0, -1.0]), n)
-        face.quat = [R.w, R.x, R.y, R.z]
+        # the pad's normal into the plate; the slide along the task's w: the plate pushed down
+        face = sprung_plate(spec, oMf.translation, oMf.rotation[:, 2],
+                            np.array([0.0, 0.0, -1.0]), (m_p, k_p, b_p))
         for g in (pad, face):
             set_contact(g, mu, STIFF_SOLREF if stiff else DEFAULT_SOLREF)
         return (pad.name,), (face.name,)
