@@ -190,8 +190,8 @@ def plot_push(logs: dict[str, Log], path: str | Path, title: str,
     axes[1].set_ylabel("plate displacement s [mm]")
     axes[1].set_title("the plates move differently (unknown to the controller)", fontsize=10)
     axes[2].set_ylabel("motion-channel error |Π e| [m, rad]")
-    axes[2].set_title("the PD on the motion channel (S1 coordinates): the plate acts through its "
-                      "acceleration only",
+    axes[2].set_title("the PD on the motion channel (S1 coordinates, the last sample's S2 a2 "
+                      "fed forward): the plate acts through one sample's change of it",
                       fontsize=10)
     axes[3].set_ylabel("relative residual [-]")
     axes[3].set_ylim(1e-18, 1e-8)  # room above the round-off for the legend
