@@ -276,3 +276,63 @@ def test_spread_repetitions_differ_and_report_finite_figures(panda_plane):
     assert np.all(np.isfinite(runs)) and runs[0, 0] != runs[1, 0], runs
     with pytest.raises(ValueError, match="reps"):
         mc.spread_starts(1)
+
+
+def test_pyramid_edges_see_the_slip(panda_plane):
+    """Why the sliding pad hops (docs/real-contact.md, "Why a flat pad hops"): MuJoCo's
+    pyramidal cone gives each contact point four rows J_n +- mu J_t, every one with the
+    penetration as its position and the reference acceleration a_ref = -b J_e v - k I r
+    (b = 2 / (d_max tau_c)). The pad a few micrometres into the stiff table at mu = 1,
+    sliding at 5 cm/s and leaving it at 1 cm/s: the rows' velocities are v_n -+ mu v_t to
+    1e-12 (0.06 and -0.04 m/s), the row against the slip reads an approach of mu v_t - v_n
+    and its a_ref pushes the pad off at b (mu v_t - v_n) = 42 m/s^2 although the pad is
+    already leaving."""
+    import mujoco
+
+    from hybridgen.runtime.simulation.integrator import State
+    from hybridgen.runtime.simulation.mujoco_plant import Table
+
+    task, _ = panda_plane
+    plant = mc.plant_for(task, Table(mu=1.0, stiff=True, gap=-5e-6))
+    R0, _ = plant.placement()
+    n = R0[:, 2]
+    a = np.cross(n, [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    v_t, v_n = 0.05, 0.01  # m/s: slip along a, separation (against n)
+    twist = np.concatenate([v_t * a - v_n * n, np.zeros(3)])
+    plant.set_state(State(mc.Q0, np.linalg.lstsq(plant.jacobian(), twist, rcond=None)[0]))
+    d = plant.data
+    rows = np.flatnonzero(d.efc_type == mujoco.mjtConstraint.mjCNSTR_CONTACT_PYRAMIDAL)
+    assert d.ncon == 4 and rows.size == 16
+    K, B, imp, _ = d.efc_KBIP[rows].T
+    vel, pos = d.efc_vel[rows], d.efc_pos[rows]
+    assert np.allclose(d.efc_aref[rows], -B * vel - K * imp * pos, rtol=0, atol=1e-9)
+    dist = np.repeat([d.contact[c].dist for c in range(d.ncon)], 4)
+    assert np.all(pos == dist) and np.all(dist < 0), dist
+    assert np.allclose(B, 2 / (0.95 * Table(stiff=True).solref[0]), rtol=1e-12)
+    for c in range(d.ncon):
+        frame = d.contact[c].frame.reshape(3, 3)  # normal (table to pad), t1, t2
+        expected = [frame[0] @ twist[:3] + s * frame[i] @ twist[:3]
+                    for i in (1, 2) for s in (1.0, -1.0)]
+        assert np.allclose(vel[4 * c:4 * c + 4], expected, rtol=0, atol=1e-12)
+    against = rows[np.argmin(vel)]
+    assert vel.min() == pytest.approx(-(v_t - v_n), abs=1e-12)
+    assert d.efc_aref[against] == pytest.approx(B[0] * (v_t - v_n) - K[0] * imp[0] * dist[0],
+                                                rel=1e-12)
+    assert d.efc_aref[against] > 40.0
+
+
+@pytest.mark.parametrize("speed, without_contact", [(0.008, (0.0, 0.0)), (0.016, (0.1, 0.5))])
+def test_the_hop_starts_with_the_slip_speed(panda_plane, monkeypatch, speed, without_contact):
+    """The hop is set by the slip speed, not by the controller's gains: tick_000_real on
+    MuJoCo's default contact at mu = 1 (1.6 s: 0.25 s of the line's cruise after its blend)
+    keeps every contact tick at 8 mm/s and hops at 16 mm/s (measured 0 % and 28 % of the
+    cruise ticks without a contact point; 6 % at 10 mm/s, 50 % at the task's 5 cm/s)."""
+    task, module = panda_plane
+    monkeypatch.setattr(mc, "SPEED", speed)
+    scene = "mu=1 (MuJoCo's default)"
+    log = mc.slide(module, task, "real", mc.SCENES[scene], scene, 1.6).log
+    line = np.flatnonzero(log["phase"] == "line")
+    cruise = line[line > line[0] + int(round(1.5 * mc.BLEND / mc.DT))]
+    share = float(np.mean(log["contacts"][cruise] == 0))
+    assert cruise.size > 200 and without_contact[0] <= share <= without_contact[1], share
