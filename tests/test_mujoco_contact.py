@@ -336,3 +336,18 @@ def test_the_hop_starts_with_the_slip_speed(panda_plane, monkeypatch, speed, wit
     cruise = line[line > line[0] + int(round(1.5 * mc.BLEND / mc.DT))]
     share = float(np.mean(log["contacts"][cruise] == 0))
     assert cruise.size > 200 and without_contact[0] <= share <= without_contact[1], share
+
+
+def test_the_oscs_mu1_force_figure_comes_with_a_slower_slip(panda_plane):
+    """mu = 1, MuJoCo's default contact (docs/real-contact.md, "Why a flat pad hops"): the
+    OSC's lower force error comes with a pad that does not keep up with the slide. Over this
+    horizon (0.8 s of the line, the reference's mean speed 46.9 mm/s) the OSC's pad moves at
+    19.1 mm/s against the real-contact tick's 44.1 mm/s (asserted below 0.6 times), with a
+    path error of 14.0 against 1.95 mm (above 4 times), while the real tick keeps 85 % of the
+    reference's speed; the full slide: 30.6 against 42.1 mm/s (the path's 44.3 mm/s)."""
+    real = _run(panda_plane, "real", "mu=1 (MuJoCo's default)")
+    osc = _run(panda_plane, "osc", "mu=1 (MuJoCo's default)")
+    reference = mc.SPEED * (0.8 - mc.BLEND / 2) / 0.8  # m/s: the line's mean over 0.8 s
+    assert osc["slip_speed_mean"] < 0.6 * real["slip_speed_mean"], (osc, real)
+    assert osc["path_error_mean"] > 4 * real["path_error_mean"], (osc, real)
+    assert real["slip_speed_mean"] > 0.85 * reference, real

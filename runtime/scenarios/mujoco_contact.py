@@ -30,8 +30,9 @@ approach that slows to ``touchdown_speed`` in the last ``GUARD`` above the expec
 Figures (``Run.figures``) over the slides: the normal force's 20 ms means against f_d (mean
 and max |error|, N; MuJoCo's soft contact chatters per step), the path error along the table
 (mean and max, m), the tool's tilt from the table normal (max, rad) and when it first exceeds
-1 degree (s into the slide), the share of slide ticks without a pad-table contact, the slide
-time covered (a run stops early once the pad is 5 cm off the table or tips past 45 degrees)
+1 degree (s into the slide), the share of slide ticks without a pad-table contact, the pad's
+mean speed in the table's plane (m/s; the hop's kick grows with it, docs/real-contact.md), the
+slide time covered (a run stops early once the pad is 5 cm off the table or tips past 45 degrees)
 the largest force above 10 N while pressing (the touchdown overshoot, N) and the largest
 force in the first 20 ms of contact (the touchdown impact, N). ``spread_markdown``: the
 frictional rows' mean, standard deviation and range over starts a few tenths of a millimetre
@@ -478,9 +479,11 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 tau = J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v)
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
+        v_o = plant.jacobian()[:3] @ x.v  # the frame origin's velocity (on the pad's face)
         log.add(t=t, phase=phase, f_n=f_n, f_d=f_d, f_meas=f_meas, path_error=np.linalg.norm(e_t),
                 tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau,
-                held=float(held), z=z.copy(), drift=drift)
+                held=float(held), z=z.copy(), drift=drift,
+                slip=float(np.linalg.norm(v_o - n * (n @ v_o))))
         if not np.all(np.isfinite(tau)) or tilt > np.pi / 4 or float(n @ (p0 - p)) > 0.05:
             break
         plant.step(tau)
@@ -539,6 +542,7 @@ def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
         "path_error_max": float(log["path_error"][sliding].max()) if sliding.any() else nan,
         "tilt_max": float(log["tilt"][sliding].max()) if sliding.any() else nan,
         "contact_loss": float(np.mean(log["contacts"][sliding] == 0)) if sliding.any() else nan,
+        "slip_speed_mean": float(log["slip"][sliding].mean()) if sliding.any() else nan,
         "slide_time": float(sliding.sum() * DT),
         "touchdown": float(t_touch) if isinstance(t_touch, float) else nan,
         "refusals": float(refusals),
