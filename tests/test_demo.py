@@ -22,8 +22,12 @@ PLOTS = {"panda_computed_torque.png", "ur5_computed_torque.png", "panda_rod_000.
          "regulation_002.png", "adaptive_002.png", "gains_002.png", "contact_loss_002.png",
          "dual_arm_fig6_000.png", "dual_arm_fig7_000.png", "dual_arm_fig7_collisions_000.png",
          "dual_arm_fig8_000.png"}
-if importlib.util.find_spec("mujoco") is not None:  # the dev extra: MuJoCo's contact plot
-    PLOTS.add("mujoco_contact_000.png")
+if importlib.util.find_spec("mujoco") is not None:  # the dev extra: the MuJoCo scenes' plots
+    PLOTS |= {f"mujoco_table_{k}_000.png" for k in range(7)} | {
+        "mujoco_rod_000.png", "mujoco_push_004.png", "mujoco_sphere_001.png",
+        "mujoco_figure8_001.png", "mujoco_parallel_circle_002.png",
+        "mujoco_parallel_set_point_002.png", "mujoco_crank_003.png",
+        "mujoco_spring_plate_003.png"}
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)
 W = 10.0  # k_p = 100 = w^2, k_v = 20 = 2 w for every demo
 NUMBER = r"([-+0-9.e]+)"

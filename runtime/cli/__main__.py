@@ -276,7 +276,8 @@ DEMO_PARTS = {
     "surfaces": ("cartesian3_peg", "ur5_sphere", "ur5_figure8", "hand_pen"),
     "environment": ("ur5_crank", "ur5_spring_plate", "panda_rigid_plane", "panda_plane"),
     "parallel": ("ur5_parallel", "panda_parallel"),
-    "mujoco": ("panda_plane",),
+    "mujoco": ("panda_plane", "panda_rod", "panda_push", "ur5_sphere", "ur5_figure8",
+               "ur5_parallel", "ur5_crank", "ur5_spring_plate"),
     "dual_arm": ("scara_rod",),
 }
 DEMO_TASKS = tuple(name for names in DEMO_PARTS.values() for name in names)
@@ -392,22 +393,20 @@ def _computed_torque_demos(root: Path, out: Path) -> None:
 
 
 def _mujoco_demo(root: Path, out: Path) -> None:
-    """Issue 14: panda_plane on a MuJoCo table with friction (runtime/scenarios/
-    mujoco_contact.py, about 4 s); skipped with a note where MuJoCo (the dev extra) is not
-    installed."""
+    """Issue 14: every MuJoCo scene (runtime/scenarios/mujoco_demo.py: 000's table, the rod,
+    004's push, 001's sphere and figure 8, 002's plane, 003's crank and spring plate), each
+    generated controller against the OSC and impedance baselines; skipped with a note where
+    MuJoCo (the dev extra) is not installed."""
     import importlib.util
 
     if importlib.util.find_spec("mujoco") is None:
-        print("mujoco: not installed (pip install -e .[dev]); the MuJoCo contact plot is "
+        print("mujoco: not installed (pip install -e .[dev]); the MuJoCo contact plots are "
               "skipped")
         return
-    from hybridgen.derive.task import load_task
-    from hybridgen.runtime import load
-    from hybridgen.runtime.scenarios import mujoco_contact
+    from hybridgen.runtime.scenarios import mujoco_demo
 
-    path = mujoco_contact.demo(load(root / "generated" / "panda_plane"),
-                               load_task(root / "tasks" / "panda_plane.toml"), out)
-    print(f"mujoco: -> {path}")
+    for path in mujoco_demo.demo(root, out):
+        print(f"mujoco: -> {path}")
 
 
 def _parallel_demos(root: Path, out: Path) -> None:

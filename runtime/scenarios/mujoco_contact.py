@@ -642,39 +642,18 @@ def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
     axes[0].set_ylabel("normal force, 20 ms mean [N]")
     axes[0].set_ylim(top=max(1.1 * max(r.figures["touchdown_impact"] for r in runs), 25.0))
     axes[0].set_title("normal force: touchdown, ramp to 10 N, then the slide")
-    axes[0].legend(fontsize=8, ncol=3)
+    axes[0].legend(fontsize=8, ncol=3, loc="upper right")
     axes[1].set_ylabel("path error [mm]")
     axes[1].set_title("path error along the table")
-    axes[1].legend(fontsize=8, ncol=2)
+    axes[1].legend(fontsize=8, ncol=2, loc="upper left")
     axes[2].axhline(1.0, color="r", ls=":", lw=0.8, label="1 degree")
     axes[2].set_ylabel("tilt from the table normal [deg]")
     axes[2].set_title("tilt of the tool (the run stops past 45 degrees)")
-    axes[2].legend(fontsize=8, ncol=3)
+    axes[2].legend(fontsize=8, ncol=3, loc="upper left")
     axes[2].set_xlabel("time from touchdown [s] (press and hold, then the line, pause, circle)")
     suptitle(fig, "000", title)
     fig.tight_layout()
     return save_figure(fig, path)
-
-
-DEMO_SCENE, DEMO_HORIZON = "mu=0.3, stiff contact", 1.6  # s: touchdown, press, 0.4 s of line
-
-
-def demo(module: GeneratedModule, task: Task, out: str | Path) -> Path:
-    """``make demo``'s MuJoCo figure: every controller on DEMO_SCENE for DEMO_HORIZON s
-    (touchdown, press, 0.4 s of the line), plotted by ``plot_runs``; prints one line per
-    controller (touchdown overshoot, force and path error, largest tilt)."""
-    runs = [slide(module, task, c, SCENES[DEMO_SCENE], DEMO_SCENE, DEMO_HORIZON)
-            for c in CONTROLLERS]
-    for run in runs:
-        f = run.figures
-        print(f"mujoco {DEMO_SCENE}, {run.controller}: touchdown overshoot "
-              f"{f['touchdown_overshoot']:+.2f} N, 20 ms-mean force error "
-              f"{f['force_error_mean']:.2f} N, path error {1e3 * f['path_error_mean']:.2f} mm, "
-              f"largest tilt {np.degrees(f['tilt_max']):.2f} deg, slid {f['slide_time']:.2f} s")
-    return plot_runs(runs, Path(out) / "mujoco_contact_000.png",
-                     f"panda_plane on a MuJoCo table ({DEMO_SCENE}): the paper's law tips "
-                     "with friction, tick_000_real stays flat and touches down without the "
-                     "OSC's and the impedance's spike")
 
 
 DROP = (0.2, 0.003)  # s into the slide, m: the table top drops 3 mm (a contact loss)

@@ -92,7 +92,14 @@ import pinocchio as pin
 from ...derive.task import Task
 from ..core import GeneratedModule, StatusError
 from ..simulation.integrator import State
-from ..simulation.mujoco_plant import DEFAULT_SOLREF, STIFF_SOLREF, MujocoPlant, Scene, set_contact
+from ..simulation.mujoco_plant import (
+    DEFAULT_SOLREF,
+    STIFF_SOLREF,
+    MujocoPlant,
+    Scene,
+    cross3,
+    set_contact,
+)
 from .common import Log, reference_configuration
 from .mujoco_contact import (
     DT,
@@ -1035,7 +1042,7 @@ def rod_motion(task: Task, mu: float, stiff: bool
         sn = np.sin(w * tm)
         cn = np.cos(w * tm) if t > MOVE else 0.0  # at rest until MOVE
         Rm, _ = plant.placement()
-        N = np.stack([np.concatenate([n, np.cross(Rm @ np.asarray(r), n)])
+        N = np.stack([np.concatenate([n, cross3(Rm @ np.asarray(r), n)])
                       for r, n in zip(positions, (n1, n2), strict=True)], axis=1)
         alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * tm), 8.0]) * min(t / RAMP, 1.0)
         return Sample(p0 + slide * amp * sn, pin.exp3(axis * turn * sn) @ R0,

@@ -81,6 +81,13 @@ class Table:
         return STIFF_SOLREF if self.stiff else DEFAULT_SOLREF
 
 
+def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of two 3-vectors, the products and differences of ``np.cross`` in its order (the
+    same bits), without its per-call axis handling (~20 us, a third of a scene's tick)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
 def set_contact(geom: mujoco.MjsGeom, mu: float, solref: tuple[float, float]) -> None:
     """Coulomb friction ``mu`` (condim 3, condim 1 at mu = 0) and ``solref`` (s, -) on a geom."""
     geom.friction = [mu, 0.0, 0.0]
@@ -331,6 +338,6 @@ class MujocoPlant:
             mujoco.mj_contactForce(self.mj, self.data, i, local)
             on_geom2 = c.frame.reshape(3, 3).T @ local[:3]
             force = on_geom2 if g1 in self.tool_geoms else -on_geom2
-            f_c += np.concatenate([force, np.cross(c.pos - o, force)])
+            f_c += np.concatenate([force, cross3(c.pos - o, force)])
             count += 1
         return f_c, count
