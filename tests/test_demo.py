@@ -27,7 +27,7 @@ if importlib.util.find_spec("mujoco") is not None:  # the dev extra: the MuJoCo 
         "mujoco_rod_000.png", "mujoco_push_004.png", "mujoco_sphere_001.png",
         "mujoco_figure8_001.png", "mujoco_parallel_circle_002.png",
         "mujoco_parallel_set_point_002.png", "mujoco_crank_003.png",
-        "mujoco_spring_plate_003.png"}
+        "mujoco_spring_plate_003.png", "mujoco_hand_001.png"}
 DT = 1e-3  # every demo's sample time (runtime/cli/__main__.py: the scenarios' default)
 W = 10.0  # k_p = 100 = w^2, k_v = 20 = 2 w for every demo
 NUMBER = r"([-+0-9.e]+)"

@@ -277,7 +277,7 @@ DEMO_PARTS = {
     "environment": ("ur5_crank", "ur5_spring_plate", "panda_rigid_plane", "panda_plane"),
     "parallel": ("ur5_parallel", "panda_parallel"),
     "mujoco": ("panda_plane", "panda_rod", "panda_push", "ur5_sphere", "ur5_figure8",
-               "ur5_parallel", "ur5_crank", "ur5_spring_plate"),
+               "ur5_parallel", "ur5_crank", "ur5_spring_plate", "hand_pen"),
     "dual_arm": ("scara_rod",),
 }
 DEMO_TASKS = tuple(name for names in DEMO_PARTS.values() for name in names)
@@ -394,7 +394,7 @@ def _computed_torque_demos(root: Path, out: Path) -> None:
 
 def _mujoco_demo(root: Path, out: Path) -> None:
     """Issue 14: every MuJoCo scene (runtime/scenarios/mujoco_demo.py: 000's table, the rod,
-    004's push, 001's sphere and figure 8, 002's plane, 003's crank and spring plate), each
+    004's push, 001's sphere, figure 8 and hand, 002's plane, 003's crank and spring plate), each
     generated controller against the OSC and impedance baselines; skipped with a note where
     MuJoCo (the dev extra) is not installed."""
     import importlib.util

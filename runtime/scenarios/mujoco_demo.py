@@ -10,7 +10,7 @@ tilt), and 000's table (``mujoco_contact.SCENES``, one ``plot_runs`` figure per 
 - 004's push (``mujoco_scenes.push``); 001's sphere (with the virtual tie) and figure 8;
 - 002's compliant plane, the circle under (17) and the set point under (48);
 - 003's crank (``mujoco_scenes.crank``) and spring plate (``mujoco_scenes.spring_plate``);
-- 001's hand pressing the pen on the plane (``mujoco_hand.hand``).
+- 001's hand pressing the pen on the plane (``mujoco_hand.hand``, per-fingertip baselines).
 
 The horizons are shorter than the modules' own tables (docs/mujoco.md, docs/real-contact.md:
 3 s, the full slide): each run stops once what its figure shows is visible (the tip within
@@ -196,6 +196,7 @@ def scenes_demo(root: Path, out: Path) -> list[Path]:
     """The other papers' scenes (module docstring), one figure per family."""
     from ...derive.task import load_task
     from ..core import load
+    from . import mujoco_hand as mh
     from . import mujoco_rod as mr
     from . import mujoco_scenes as ms
 
@@ -285,6 +286,18 @@ def scenes_demo(root: Path, out: Path) -> list[Path]:
         "contact; on the default one it reads the penetration as plate travel",
         marks=((RAMP, "lambda_A,des ramped in until 0.2 s"),
                (ms.MOVE, "the line starts at 0.5 s"))))
+    mod, task = loaded("hand_pen")
+    runs = _family("hand_pen", partial(mh.hand, mod, task, duration=HORIZON),
+                   [(f"mu={mu:g}", {"mu": mu}) for mu in (0.0, 0.3)], mh.CONTROLLERS)
+    paths.append(plot_scene_runs(
+        runs, out / "mujoco_hand_001.png", "001",
+        "three MuJoCo fingers hold the pen by friction and press its tip on the plane: "
+        "frictionless, hand_control (Theorem 4) holds 0.5 N closer than per-fingertip OSC "
+        "and impedance baselines, with the grasp kept",
+        Rows(force_label="pen tip force on the plane, 20 ms mean [N]",
+             path_label="pen tip path error across n [mm]"),
+        marks=((RAMP, "lambda_d ramped in until 0.2 s"),
+               (ms.MOVE, "the figure 8 starts at 0.5 s"))))
     return paths
 
 

@@ -1,0 +1,66 @@
+"""Paper 001's hand (tasks/hand_pen.toml) on MuJoCo (runtime/scenarios/mujoco_hand.py): three
+fingers hold the pen by friction and press its tip on the plane while it starts the figure 8;
+the generated hand_control against per-fingertip OSC and impedance baselines, 1.5 s runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("mujoco")
+
+from hybridgen.derive.task import load_task  # noqa: E402
+from hybridgen.runtime import load  # noqa: E402
+from hybridgen.runtime.scenarios import mujoco_hand as mh  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def hand_pen():
+    return load(ROOT / "generated" / "hand_pen"), load_task(ROOT / "tasks" / "hand_pen.toml")
+
+
+@pytest.fixture(scope="module")
+def frictionless(hand_pen):
+    module, task = hand_pen
+    return {c: mh.hand(module, task, c, 0.0, 1.5).figures for c in mh.CONTROLLERS}
+
+
+def test_generated_hand_holds_the_pen_and_its_force(frictionless):
+    """hand_control on MuJoCo's frictional fingertips: the whole run, the pen in the three
+    fingers (no fingertip contact lost, the fingertips within 0.2 mm of their contact points:
+    the rigid grasp the law assumes, measured 0.09 mm) and on the plane (no tick without a
+    contact point), the 20 ms-mean force within 5 mN of 0.5 N (measured 1.1 mN), the tip
+    within 2 mm of u_d's point (0.9 mm) and the pen within 2 degrees of its angles; no
+    refusal; the law's own grasp residual below its 1 mm tolerance."""
+    f = frictionless["generated"]
+    assert f["time"] == pytest.approx(1.5)
+    assert f["refusals"] == 0 and f["fingertip_loss"] == 0 and f["contact_loss"] == 0
+    assert f["slip_max"] < 2e-4 and f["grasp_residual_max"] < 1e-3
+    assert f["force_error_mean"] < 5e-3
+    assert f["path_error_mean"] < 2e-3
+    assert f["orientation_error_max"] < 0.035
+
+
+def test_generated_force_error_below_the_fingertip_baselines(frictionless):
+    """Frictionless, the force error of hand_control is below both per-fingertip baselines'
+    (measured 1.1 against 5.5 and 17 mN over 2 s), which hold the pen too (all three contacts
+    kept, under 0.3 mm of slip); their path errors are smaller (0.5, 0.4 against 1.0 mm):
+    recorded as measured, within 2 mm."""
+    f = frictionless
+    for base in ("osc", "impedance"):
+        assert f[base]["time"] == pytest.approx(1.5)
+        assert f[base]["fingertip_loss"] == 0 and f[base]["slip_max"] < 3e-4
+        assert f["generated"]["force_error_mean"] < f[base]["force_error_mean"]
+        assert f[base]["path_error_mean"] < 2e-3
+
+
+def test_bad_input(hand_pen):
+    module, task = hand_pen
+    with pytest.raises(ValueError, match="controller"):
+        mh.hand(module, task, "bogus")
+    other = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    with pytest.raises(ValueError, match="hand_pen"):
+        mh.hand(module, other, "generated")
