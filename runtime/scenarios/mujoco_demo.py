@@ -181,12 +181,13 @@ def _family(name: str, run: Callable[..., SceneRun],
             scenes: Sequence[tuple[str, dict[str, Any]]],
             controllers: Sequence[str]) -> list[SceneRun]:
     """``run(controller=c, **keywords)`` for each (scene label, keywords) of ``scenes`` and
-    every controller c, relabelled with the scene and printed."""
+    every controller c, labelled with the scene and c (``mujoco_scenes._run`` calls 002's and
+    003's laws "generated") and printed."""
     runs = []
     for scene, keywords in scenes:
         for c in controllers:
             out = run(controller=c, **keywords)
-            out.scene = scene
+            out.scene, out.controller = scene, c
             _print(name, out)
             runs.append(out)
     return runs
