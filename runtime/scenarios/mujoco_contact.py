@@ -652,7 +652,6 @@ def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
     axes[2].legend(fontsize=8, ncol=3, loc="upper left")
     axes[2].set_xlabel("time from touchdown [s] (press and hold, then the line, pause, circle)")
     suptitle(fig, "000", title)
-    fig.tight_layout()
     return save_figure(fig, path)
 
 
