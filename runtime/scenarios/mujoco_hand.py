@@ -325,3 +325,32 @@ def hand_figures(log: Log, fingers: int) -> dict[str, float]:
             "slip_max": float(log["slip"][late].max()),
             "grasp_residual_max": float(np.nanmax(residual))
             if np.isfinite(residual).any() else float("nan")}
+
+
+def _cell(f: dict[str, float]) -> str:
+    """One cell of ``main``'s table (docs/real-contact.md, "The hand pressing the pen")."""
+    return (f"{f['force_error_mean']:.4f} N, {1e3 * f['path_error_mean']:.2f} mm, "
+            f"{np.degrees(f['orientation_error_max']):.2f} deg, "
+            f"{100 * f['contact_loss']:.0f} %, {100 * f['fingertip_loss']:.0f} %, "
+            f"slip {1e3 * f['slip_max']:.2f} mm")
+
+
+def main() -> None:
+    """``python -m hybridgen.runtime.scenarios.mujoco_hand``: every controller at mu = 0 and
+    0.3 at the pen tip, 2 s each, printed as markdown (a few seconds)."""
+    from pathlib import Path
+
+    from ...derive.task import load_task
+    from ..core import load
+    from .mujoco_contact import scene_table
+
+    root = Path(__file__).resolve().parents[2]
+    task = load_task(root / "tasks" / "hand_pen.toml")
+    module = load(root / "generated" / "hand_pen")
+    runs = [hand(module, task, c, mu, 2.0, f"mu={mu:g} at the pen tip")
+            for mu in (0.0, 0.3) for c in CONTROLLERS]
+    print(scene_table(runs, _cell))
+
+
+if __name__ == "__main__":
+    main()
