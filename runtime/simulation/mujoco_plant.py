@@ -83,7 +83,8 @@ class Table:
 
 def cross3(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """a x b of two 3-vectors, the products and differences of ``np.cross`` in its order (the
-    same bits), without its per-call axis handling (~20 us, a third of a scene's tick)."""
+    same bits), without its per-call axis handling (~20 us a call: 30 % of the rod scene's tick,
+    15 % over the demo's scenes, in a profile)."""
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
                      a[0] * b[1] - a[1] * b[0]])
 
