@@ -17,7 +17,7 @@ from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
 from hybridgen.runtime.scenarios import mujoco_contact as mc
 from hybridgen.runtime.simulation import State
-from hybridgen.runtime.simulation.mujoco_plant import MujocoPlant, Table, robot_urdf
+from hybridgen.runtime.simulation.mujoco_plant import MujocoPlant, Table, cross3, robot_urdf
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -120,3 +120,13 @@ def test_bad_scene_input_names_the_field(panda_plane):
     with pytest.raises(ValueError, match="frame 'nope'"):
         MujocoPlant(mc.task_urdf(task), task.robot.model, "nope", mc.locked_joints(task), None,
                     mc.Q0)
+
+
+def test_cross3_is_numpys_cross_bit_for_bit():
+    """The wrench's cross product gives np.cross's bits (the same products and differences),
+    so the plant's measurements did not change with it: 1000 seeded pairs, magnitudes 1e-6 to
+    1e3."""
+    rng = np.random.default_rng(14)
+    a = rng.standard_normal((1000, 3)) * 10.0 ** rng.uniform(-6, 3, (1000, 1))
+    b = rng.standard_normal((1000, 3)) * 10.0 ** rng.uniform(-6, 3, (1000, 1))
+    assert all(np.array_equal(cross3(x, y), np.cross(x, y)) for x, y in zip(a, b, strict=True))
