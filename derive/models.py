@@ -219,6 +219,35 @@ class Payload:
                            np.asarray(self.inertia, dtype=float))
 
 
+def unique_frame_names(model: pin.Model) -> pin.Model:
+    """``model``, or a copy in which every frame name is unique. A URDF may give a link and a
+    joint one name (so100's link 'gripper' and the joint 'gripper' that moves its jaw; z1's
+    link 'gripperStator' and the fixed joint to it), and Pinocchio's ``getFrameId(name)``
+    then refuses the name ("Several frames match"), in the derivation and in every plant that
+    looks a frame up by name. The link's frame (BODY: the operational frame is a link, or a
+    fixed joint's child) keeps the name, else the first frame; each other frame of that name
+    is renamed ``<name>#<type>`` (``gripper#joint``), with a UserWarning naming them."""
+    by_name: dict[str, list[int]] = {}
+    for i, f in enumerate(model.frames):
+        by_name.setdefault(f.name, []).append(i)
+    shared = {name: ids for name, ids in by_name.items() if len(ids) > 1}
+    if not shared:
+        return model
+    model = model.copy()
+    renamed = []
+    for name, ids in shared.items():
+        keep = next((i for i in ids if model.frames[i].type == pin.FrameType.BODY), ids[0])
+        for i in ids:
+            if i != keep:
+                frame = model.frames[i]
+                frame.name = f"{name}#{str(frame.type.name).lower()}"
+                model.frames[i] = frame
+                renamed.append(f"'{frame.name}'")
+    warnings.warn("frames sharing a name: the link keeps it, the others are renamed "
+                  f"{', '.join(renamed)}", UserWarning, stacklevel=3)
+    return model
+
+
 def build_robot(
     model: pin.Model,
     frame: str,
@@ -262,6 +291,7 @@ def build_robot(
                 raise ModelError(f"lock_positions.{name}: must be finite, got {value!r}")
             q_ref[joint.idx_q : joint.idx_q + joint.nq] = position
         model = pin.buildReducedModel(model, [model.getJointId(n) for n in lock], q_ref)
+    model = unique_frame_names(model)
     if not model.existFrame(frame):
         names = sorted({f.name for f in model.frames})
         raise ModelError(f"no frame named '{frame}' in the model (frames: {', '.join(names)})")

@@ -291,3 +291,21 @@ def test_lock_entries_are_checked():
         load_urdf(urdf, "tool0", ["elbow_joint"], {"elbow_joint": ["a"]})
     with pytest.raises(ModelError, match="lock_positions.elbow_joint: must be finite"):
         load_urdf(urdf, "tool0", ["elbow_joint"], {"elbow_joint": [float("nan")]})
+
+
+@pytest.mark.parametrize(("robot", "frame", "renamed", "parent"), [
+    ("so100", "gripper", "gripper#joint", "wrist_roll"),
+    ("z1", "gripperStator", "gripperStator#fixed_joint", "joint6"),
+])
+def test_a_name_shared_by_a_link_and_a_joint_means_the_link(robot, frame, renamed, parent):
+    """so100's link 'gripper' and the joint 'gripper' that moves its jaw, z1's link
+    'gripperStator' and the fixed joint to it: Pinocchio's getFrameId refused the name
+    ("Several frames match", a ValueError out of build_robot). The link keeps it (its BODY
+    frame, carried by its parent joint), the other frame is renamed with a warning."""
+    with pytest.warns(UserWarning, match=f"renamed '{renamed}'"):
+        r = load_urdf(example_robot_urdf(robot), frame)
+    fr = r.model.frames[r.frame_id]
+    assert fr.name == frame and fr.type == pin.FrameType.BODY
+    assert r.model.names[fr.parentJoint] == parent
+    assert r.model.getFrameId(frame) == r.frame_id  # every plant's lookup by name
+    assert [f.name for f in r.model.frames].count(renamed) == 1
