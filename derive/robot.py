@@ -659,6 +659,16 @@ def payload_inertia(payload: Payload, R: cs.SX) -> cs.SX:
                       cs.horzcat(m * cx, I_c - m * cs.mtimes(cx, cx)))
 
 
+def requires_operational_space(task: Task, fn: str) -> None:
+    """The precondition of every function that factorises Λ_0⁻¹ = J M⁻¹ Jᵀ (6 x 6, the
+    operational-space inertia of (13), 000; (13), 004; (8), 003): nv >= 6 joints, else J has
+    rank nv < 6 and Λ_0⁻¹ is singular at every configuration (the call would return
+    STATUS_SINGULAR on every tick); ``TaskError`` naming 'codegen.functions' and ``fn``."""
+    if task.robot.nv < 6:
+        raise TaskError(f"{task.functions_field}: '{fn}' needs nv >= 6 joints (J M^-1 J^T, "
+                        f"6 x 6, must be invertible); the robot has nv = {task.robot.nv}")
+
+
 def requires_payload(task: Task) -> None:
     """The precondition of ``payload``: a [robot.payload] table."""
     if task.robot.payload is None:

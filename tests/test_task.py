@@ -115,6 +115,33 @@ def test_preconditions_name_the_function_and_the_field(tmp_path, text, message):
     assert str(path) in str(err.value)
 
 
+FIVE_DOF = ('[robot]\nexample_robot_data = "so101"\nframe = "gripper_frame_link"\n'
+            'lock = ["gripper"]\n')
+WRIST = ('[robot.wrist]\nmass = 0.4\ncom = [0.0, 0.0, 0.02]\n'
+         'inertia = [4e-4, 4e-4, 2e-4, 0.0, 0.0, 0.0]\n'
+         'stiffness = [4e3, 4e3, 4e3, 40.0, 40.0, 40.0]\n'
+         'damping = [4.0, 4.0, 4.0, 0.01, 0.01, 0.01]\n')
+
+
+@pytest.mark.parametrize("fn", ["contact_dynamics", "decoupled_control", "tick_000",
+                                "tick_000_real", "tick_000_pd", "unknown_env_control",
+                                "wrist_tick"])
+def test_functions_of_lambda_0_need_six_joints(tmp_path, fn):
+    """A 5-DoF arm (so101, gripper locked) with a point contact: J M^-1 J^T (6 x 6) has rank 5
+    at every q, so every function that factorises it returned STATUS_SINGULAR on every call
+    (decoupled_control and tick_000: 200 of 200 random states); refused at configuration time
+    instead, naming the function and nv (003's functions already were)."""
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + FIVE_DOF + (WRIST if fn == "wrist_tick" else "")
+                    + '[contact]\nvertices = [{ position = [0.0, 0.0, 0.0], '
+                    f'normal = [0.0, 0.0, -1.0] }}]\n[codegen]\nfunctions = ["{fn}"]\n')
+    with pytest.raises(TaskError) as err:
+        check_task(load_task(path))
+    assert (f"field 'codegen.functions': '{fn}' needs nv >= 6 joints (J M^-1 J^T, 6 x 6, must "
+            "be invertible); the robot has nv = 5") in str(err.value)
+    assert str(path) in str(err.value)
+
+
 def test_the_parser_does_not_check_the_registry(tmp_path):
     """load_task only parses: an unknown function passes it, check_task (and the registry's
     lookup in codegen) refuses it."""

@@ -45,6 +45,7 @@ from ..robot import (
     OperationalSpace,
     SymbolicRobot,
     operational_space,
+    requires_operational_space,
     rpy_from_rotation,
     torque_command,
     wrap_angles,
@@ -76,9 +77,8 @@ def requires_environment(fn: str, dynamic: bool = False, robot: bool = True
         if dynamic and task.environment.d == 0:
             raise TaskError(f"{task.functions_field}: '{fn}' controls s_D and needs dynamic "
                             "coordinates (environment.dynamic); with d = 0 use force_control")
-        if robot and task.robot.nv < POSE_SIZE:
-            raise TaskError(f"{task.functions_field}: '{fn}' needs nv >= 6 joints (J M^-1 J^T "
-                            f"must be invertible); the robot has nv = {task.robot.nv}")
+        if robot:
+            requires_operational_space(task, fn)
     return requires
 
 

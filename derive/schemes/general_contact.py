@@ -53,6 +53,7 @@ from ..robot import (
     OperationalSpace,
     SymbolicRobot,
     operational_space,
+    requires_operational_space,
     torque_command,
 )
 
@@ -63,19 +64,24 @@ if TYPE_CHECKING:
 # --- preconditions ----------------------------------------------------------------------------
 
 
-def requires_contact(fn: str) -> Callable[[Task], None]:
-    """The precondition of ``fn``: a [contact] table (its rank r sizes N, T and the gains)."""
+def requires_contact(fn: str, lambda_0: bool = False) -> Callable[[Task], None]:
+    """The precondition of ``fn``: a [contact] table (its rank r sizes N, T and the gains);
+    ``lambda_0``: ``fn`` factorises Λ_0⁻¹ = J M⁻¹ Jᵀ, so also nv >= 6
+    (``requires_operational_space``)."""
     def requires(task: Task) -> None:
         if task.contact is None:
             raise TaskError(f"{task.functions_field}: '{fn}' needs a [contact] table")
+        if lambda_0:
+            requires_operational_space(task, fn)
     return requires
 
 
-def requires_contact_geometry(fn: str) -> Callable[[Task], None]:
+def requires_contact_geometry(fn: str, lambda_0: bool = False) -> Callable[[Task], None]:
     """The precondition of ``fn``: a [contact] table that gives the geometry (vertices, normals
-    or tangents), from which N(q) is derived; a rank alone leaves N a run-time input."""
+    or tangents), from which N(q) is derived; a rank alone leaves N a run-time input.
+    ``lambda_0`` as in ``requires_contact``."""
     def requires(task: Task) -> None:
-        requires_contact(fn)(task)
+        requires_contact(fn, lambda_0)(task)
         if task.contact is not None and task.contact.kind == "runtime":
             raise TaskError(f"{task.functions_field}: '{fn}' computes N from the task's contact "
                             "geometry, but [contact] only gives a rank (N is a run-time input)")
@@ -540,8 +546,8 @@ DERIVATIONS = (
                requires_contact("projections_general")),
     Derivation("contact", build_contact, __name__, requires_contact_geometry("contact")),
     Derivation("contact_dynamics", build_contact_dynamics, __name__,
-               requires_contact("contact_dynamics")),
+               requires_contact("contact_dynamics", lambda_0=True)),
     Derivation("decoupled_control", build_decoupled_control, __name__,
-               requires_contact("decoupled_control")),
+               requires_contact("decoupled_control", lambda_0=True)),
     Derivation("force_loop", build_force_loop, __name__, requires_contact("force_loop")),
 )

@@ -109,5 +109,5 @@ def build_tick_000_pd(task: Task) -> Derived:
 
 DERIVATIONS = (
     Derivation("tick_000_pd", build_tick_000_pd, __name__,
-               gc.requires_contact_geometry("tick_000_pd")),
+               gc.requires_contact_geometry("tick_000_pd", lambda_0=True)),
 )

@@ -195,5 +195,5 @@ def build_tick_000_real(task: Task) -> Derived:
 
 DERIVATIONS = (
     Derivation("tick_000_real", build_tick_000_real, __name__,
-               gc.requires_contact_geometry("tick_000_real")),
+               gc.requires_contact_geometry("tick_000_real", lambda_0=True)),
 )

@@ -163,7 +163,7 @@ def require_payload(task: Task) -> Payload:
 
 def requires_structure(task: Task) -> None:
     """The precondition of ``tick_000_special``: tick_000's, and a [codegen.structure]."""
-    gc.requires_contact_geometry("tick_000_special")(task)
+    gc.requires_contact_geometry("tick_000_special", lambda_0=True)(task)
     if task.structure is None:
         raise TaskError(f"{task.functions_field}: 'tick_000_special' needs a "
                         "[codegen.structure] table")
@@ -184,7 +184,7 @@ def build_tick_001(task: Task) -> Derived:
 
 DERIVATIONS = (
     Derivation("tick_000", build_tick_000, __name__,
-               gc.requires_contact_geometry("tick_000")),
+               gc.requires_contact_geometry("tick_000", lambda_0=True)),
     Derivation("tick_000_special", build_tick_000_special, __name__, requires_structure),
     Derivation("tick_001", build_tick_001, __name__,
                cs001.requires_surface_square_jacobian("tick_001")),

@@ -230,10 +230,11 @@ PORT_ROTATION = Port("1", "", "UNIT_NORM_TOLERANCE - max(max_ij |(R^T R - 1)_ij|
                      checks=("condition",))
 
 
-def requires_wrist(fn: str) -> Callable[[Task], None]:
-    """The precondition of ``fn``: a [contact] table and a [robot.wrist] table."""
+def requires_wrist(fn: str, lambda_0: bool = False) -> Callable[[Task], None]:
+    """The precondition of ``fn``: a [contact] table and a [robot.wrist] table (``lambda_0``:
+    and nv >= 6, ``requires_contact``)."""
     def requires(task: Task) -> None:
-        requires_contact(fn)(task)
+        requires_contact(fn, lambda_0)(task)
         if task.wrist is None:
             raise TaskError(f"{task.functions_field}: '{fn}' needs a [robot.wrist] table (the "
                             "end effector on its spring and damper, 004 Fig. 3b)")
@@ -437,7 +438,8 @@ DERIVATIONS = (
     Derivation("unknown_env_contact", build_unknown_env_contact, __name__,
                requires_contact("unknown_env_contact")),
     Derivation("unknown_env_control", build_unknown_env_control, __name__,
-               requires_contact("unknown_env_control")),
+               requires_contact("unknown_env_control", lambda_0=True)),
     Derivation("wrist_control", build_wrist_control, __name__, requires_wrist("wrist_control")),
-    Derivation("wrist_tick", build_wrist_tick, __name__, requires_wrist("wrist_tick")),
+    Derivation("wrist_tick", build_wrist_tick, __name__,
+               requires_wrist("wrist_tick", lambda_0=True)),
 )
