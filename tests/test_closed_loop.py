@@ -15,8 +15,8 @@ from hybridgen.__main__ import main
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.scenarios.closed_loop import K_P, K_V
-from hybridgen.runtime.scenarios.common import reference_configuration
+from hybridgen.runtime.scenarios.closed_loop import K_P, K_V, StatusTally
+from hybridgen.runtime.scenarios.common import reference_configuration, start_configuration
 from hybridgen.runtime.scenarios.contact import rod_scenario
 
 from conftest import record_error
@@ -137,3 +137,65 @@ def test_rod_scenario_runs_on_the_jaco(tmp_path):
     assert log["force_residual"].max() <= 1e-9
     assert log["gap"].max() < 1e-9  # m
     assert np.abs(log["power_projected"]).max() < 1e-6  # Figs. 6-7: round-off while held
+
+
+def test_simulate_pushes_an_edge_on_the_unknown_plate(tmp_path, capsys):
+    """004 on two vertices (ur5_edge's edge, r = 2, its task with unknown_env_control):
+    push_scenario sent u_f of one entry whatever r (InputError: 'u_f' must have shape (2,)
+    on the TALOS arm and the UR10 with an edge); now one per vertex, and (14), (15) hold on
+    the plant at every sample (2.3e-10 and 2.8e-14 on the UR10)."""
+    text = (ROOT / "tasks" / "ur5_edge.toml").read_text().replace('name = "ur5_edge"',
+                                                                    'name = "ur5_edge_push"')
+    text = text[:text.index("functions")] + (
+        'functions = ["dynamics", "contact", "unknown_env_control"]\n')
+    path, gen, out = tmp_path / "ur5_edge_push.toml", tmp_path / "gen", tmp_path / "sim"
+    path.write_text(text)
+    assert main(["codegen", str(path), "--out", str(gen)]) == 0
+    assert main(["simulate", str(path), "--out", str(out), "--duration", str(DURATION),
+                 "--generated", str(gen)]) == 0
+    assert "ur5_edge_push unknown_env_control" in capsys.readouterr().out
+    summary = json.loads((out / "ur5_edge_push_unknown_env_control.json").read_text())
+    for label, residual in summary["identities"].items():
+        record_error("ur5_edge_push", f"simulate push (r = 2) {label[:4]}", residual,
+                     int(DURATION / DT))
+        assert residual <= 1e-9, label
+    assert not any("returned" in note for note in summary["notes"])  # status 0 throughout
+
+
+def test_simulate_notes_the_statuses_other_than_ok():
+    """StatusTally (the module every simulate loop calls through): a saturated torque is not
+    the law's, so the summary says how often each function was degraded (the TALOS arm's
+    1 s loop saturated on 585 of 1000 ticks while (24) missed by 2.0, with nothing saying so)."""
+    module = load(ROOT / "generated" / "ur5_edge")
+    tally = StatusTally(module)
+    fn = tally["decoupled_control"]
+    assert fn.inputs is module["decoupled_control"].inputs  # attributes are the function's
+    T = np.linalg.svd(np.eye(6)[:, :2].T)[2][2:].T
+    values = {"q": np.array([0.3, -1.0, 1.2, 0.4, 0.5, 0.7]), "q_dot": np.zeros(6),
+              "N": np.eye(6)[:, :2], "T": T, "T_dot_beta": np.zeros(6),
+              "Phi_e": np.zeros((6, 6)), "b_e": np.zeros(6), "A": np.eye(6), "B": np.eye(6),
+              "theta_dot_prime_u": np.zeros(6), "f_c_u": np.zeros(6), "tau_0": np.zeros(6)}
+    fn(**values)
+    assert tally.notes() == []
+    fn(**{**values, "f_c_u": np.full(6, 1e4)})  # 10 kN: beyond every effort limit
+    assert tally.notes() == ["decoupled_control returned SATURATED (+3) 1 of 2 calls: the "
+                             "prediction and the identities hold for status 0 (a saturated "
+                             "tau is not the law's)"]
+
+
+def test_simulate_starts_at_the_tasks_q_reference(monkeypatch):
+    """A task's robot.q_reference is where its surface holds (docs/tasks.md) and the start of
+    its scenarios: surface_loop searched a regular configuration instead, whose surface point
+    on the Jaco's sphere (u = [-2.19, 1.11, 2.80], domain +-0.5) Newton did not reach
+    (NotSimulable). Any search now fails the test; the loop runs from ur5_sphere's q_reference
+    and its e_r decays as predicted."""
+    from hybridgen.runtime.scenarios import closed_loop
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("reference_configuration called for a task with a q_reference")
+
+    monkeypatch.setattr(closed_loop, "reference_configuration", no_search)
+    task = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    assert np.array_equal(start_configuration(task), task.q_reference)
+    summary = closed_loop.surface_loop(task, load(ROOT / "generated" / "ur5_sphere"), DT, 0.1)
+    assert summary.gap["e_r = u_d - u"] < 0.01

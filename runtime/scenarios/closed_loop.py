@@ -2,8 +2,9 @@
 the Pinocchio plant and measure the error decay against the one the scheme predicts.
 
 Gains and reference are generic: k_p = 100 s^-2, k_v = 20 s^-1 (s^2 + k_v s + k_p has a double
-root at -w, w = 10 rad/s), a small constant offset from the start pose (the robot's
-``reference_configuration``), start at rest. The predicted error is then
+root at -w, w = 10 rad/s), a small constant offset from the start pose (the task's
+``start_configuration``: its robot.q_reference, else ``reference_configuration``), start at
+rest. The predicted error is then
 e(t) = e0 (1 + w t) e^{-w t} (e'' + k_v e' + k_p e = 0 from (e0, 0)):
 
 - ``inverse_dynamics``: computed torque, joint error q_d (-) q (nv), 0.05 rad per joint.
@@ -25,15 +26,16 @@ e(t) = e0 (1 + w t) e^{-w t} (e'' + k_v e' + k_p e = 0 from (e0, 0)):
 from __future__ import annotations
 
 import json
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import pinocchio as pin
 
 from ...derive.task import Task
-from ..core import GeneratedModule
+from ..core import GeneratedFunction, GeneratedModule
 from ..simulation import (
     ContactPlant,
     FrameContactPlant,
@@ -45,7 +47,14 @@ from ..simulation import (
     object_inertia,
     simulate,
 )
-from .common import Log, pose_error, reference_configuration, relative, second_order_decay
+from .common import (
+    Log,
+    pose_error,
+    reference_configuration,
+    relative,
+    second_order_decay,
+    start_configuration,
+)
 from .contact import push_scenario, start_state, vertices_of
 from .plots import pyplot, save_figure
 from .surfaces import cole_scenario, hand_scenario, numeric_surface
@@ -143,7 +152,7 @@ def computed_torque_loop(task: Task, module: GeneratedModule, dt: float,
     """Computed torque to q_d = q_ref (+) 0.05 rad (every joint) from rest at q_ref."""
     robot = task.robot
     model = robot.model
-    q_ref = reference_configuration(model, robot.frame_id)
+    q_ref = start_configuration(task)
     q_d = np.asarray(pin.integrate(model, q_ref, 0.05 * np.ones(model.nv)))
     inverse_dynamics = module["inverse_dynamics"]
 
@@ -317,7 +326,7 @@ def surface_loop(task: Task, module: GeneratedModule, dt: float, duration: float
     an offset of 0.02 per coordinate and the force integrator at 0.1."""
     assert task.surface is not None
     robot, spec = task.robot, task.surface
-    q_ref = reference_configuration(robot.model, robot.frame_id)
+    q_ref = start_configuration(task)
     plant = SurfacePlant(robot.model, robot.frame, numeric_surface(spec))
     X, _, _, _ = plant.kinematics(q_ref, np.zeros(robot.nv))
     u_c = plant.coordinates(X)
@@ -477,13 +486,63 @@ def plot_summary(summary: Summary, path: str | Path) -> Path:
     return save_figure(fig, path)
 
 
+class _Counted:
+    """A ``GeneratedFunction`` that adds each call's status to ``counts`` (its other attributes
+    are the function's)."""
+
+    def __init__(self, fn: GeneratedFunction, name: str, counts: Counter[tuple[str, int]]):
+        self._fn, self._name, self._counts = fn, name, counts
+
+    def __call__(self, **inputs: object) -> dict[str, np.ndarray]:
+        try:
+            return self._fn(**inputs)
+        finally:
+            self._counts[(self._name, self._fn.last_status)] += 1
+
+    def __getattr__(self, attribute: str) -> Any:
+        return getattr(self._fn, attribute)
+
+
+class StatusTally:
+    """A ``GeneratedModule`` whose functions count the status of every call: a closed loop
+    whose torque was clipped (SATURATED) or ill-conditioned is not the law the prediction and
+    the identities assume, and its summary must say so (``notes``)."""
+
+    def __init__(self, module: GeneratedModule):
+        self.module = module
+        self.counts: Counter[tuple[str, int]] = Counter()
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.module
+
+    def __getitem__(self, name: str) -> _Counted:
+        return _Counted(self.module[name], name, self.counts)
+
+    def notes(self) -> list[str]:
+        """One note per function that returned a status other than OK: how often each code."""
+        notes = []
+        for name in dict.fromkeys(n for n, _ in self.counts):
+            calls = sum(c for (n, _), c in self.counts.items() if n == name)
+            codes = self.module[name].status_codes
+            other = [f"{codes.get(st, 'UNKNOWN')} ({st:+d}) {c}" for (n, st), c
+                     in sorted(self.counts.items()) if n == name and st != 0]
+            if other:
+                notes.append(f"{name} returned {', '.join(other)} of {calls} calls: the "
+                             "prediction and the identities hold for status 0 (a saturated "
+                             "tau is not the law's)")
+        return notes
+
+
 def simulate_task(task: Task, module: GeneratedModule, out: str | Path, dt: float = 1e-3,
                   duration: float = 1.0) -> list[Summary]:
     """Every control function of ``task`` in closed loop: ``out/<task>_<function>.png`` and
-    ``.json`` each. NotSimulable if the task has none (the message names them)."""
+    ``.json`` each, with a note per generated function that returned a status other than OK
+    (``StatusTally``). NotSimulable if the task has none (the message names them)."""
     summaries = []
     for function in controls_of(task):
-        summary = LOOPS[function](task, module, dt, duration)
+        tally = StatusTally(module)
+        summary = LOOPS[function](task, cast(GeneratedModule, tally), dt, duration)
+        summary.notes.extend(tally.notes())
         stem = Path(out) / f"{task.name}_{function}"
         plot_summary(summary, stem.with_suffix(".png"))
         stem.with_suffix(".json").write_text(json.dumps(summary.as_dict(), indent=2) + "\n")

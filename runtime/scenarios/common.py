@@ -4,9 +4,13 @@ robot's reference configuration."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+
+if TYPE_CHECKING:
+    from ...derive.task import Task
 
 
 @dataclass
@@ -96,3 +100,12 @@ def reference_configuration(model: pin.Model, frame_id: int, sigma_min: float = 
         q = np.asarray(pin.integrate(model, q, step * g / np.linalg.norm(g)))
         q[bounded] = np.clip(q[bounded], lo[bounded] + 0.1, hi[bounded] - 0.1)
     return q
+
+
+def start_configuration(task: Task) -> np.ndarray:
+    """Where a task's scenario starts (nq): its ``robot.q_reference``, the configuration the
+    task file declares its contact or surface to hold at (docs/tasks.md), else
+    ``reference_configuration`` (a regular configuration of any robot)."""
+    if task.q_reference is not None:
+        return np.array(task.q_reference, dtype=float)
+    return reference_configuration(task.robot.model, task.robot.frame_id)

@@ -4,9 +4,10 @@
 skew normals; the rod translates along n1 x n2 and turns about its own axis (both motions keep
 the vertices on their planes) while the contact forces follow alpha_d through the Fig. 5 loop.
 ``push_scenario`` is 004's task: the tool tip presses on a plate whose dynamics the controller
-does not know, while the tip slides along it. Both start at the task robot's
-``reference_configuration`` (or a given q0) and log, every sample, the quantities the papers
-make claims about; the tests assert on them and ``make demo`` plots them.
+does not know, while the tip slides along it. Both start at the task's
+``start_configuration`` (its robot.q_reference, else ``reference_configuration``; or a given
+q0) and log, every sample, the quantities the papers make claims about; the tests assert on
+them and ``make demo`` plots them.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from ..simulation import (
     object_inertia,
     simulate,
 )
-from .common import Log, pose_error, reference_configuration, relative
+from .common import Log, pose_error, relative, start_configuration
 
 
 def _plant_record(x: State, tau: np.ndarray) -> dict[str, np.ndarray]:
@@ -51,9 +52,10 @@ def vertices_of(task: Task, release_times: dict[int, float] | None = None) -> li
 
 def start_state(task: Task, q0: np.ndarray | None,
                 environment: Environment | None) -> State:
-    """At rest at q0 (default: the robot's ``reference_configuration``), s = 0."""
+    """At rest at q0 (default: the task's ``start_configuration``, its robot.q_reference
+    where given), s = 0."""
     robot = task.robot
-    q = reference_configuration(robot.model, robot.frame_id) if q0 is None else q0
+    q = start_configuration(task) if q0 is None else q0
     ne = environment.dim if environment else 0
     return State(np.asarray(q, dtype=float).copy(), np.zeros(robot.nv), np.zeros(ne),
                  np.zeros(ne))
@@ -198,19 +200,20 @@ def push_scenario(
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     q0: np.ndarray | None = None,
 ) -> Log:
-    """Run 004's task: one vertex (the tool tip) on a plate with unknown mass-spring-damper
-    dynamics; the tip slides on the plate and turns, the controller (13) knows nothing of the
-    plate. u_m commands the tangential acceleration a1^r: the S1 coordinates of the pose PD
-    a_cmd = a_d + kd (v_d - v) + kp e (least squares S1 u_m = a_cmd, so that S1 u_m is a_cmd's
-    orthogonal projection on the freedoms and the plate's deflection along the normal, which
-    the force channel must allow, never enters; docs/004 "Closed loop"); u_f the
-    environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus integral
-    action on the measured contact force). Logged: the motion channel's error |Pi e| (Pi the
-    orthogonal projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T a_cmd would
-    drive to zero), tangential tracking error, contact force, plate motion, the residuals of
-    (14) and (15), the controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``), the frame's
-    acceleration a^r, the plant's state (q, v, y, y_dot) and held torque, the desired pose,
-    velocity and acceleration and the force integral."""
+    """Run 004's task: the task's r vertices (panda_push: one, the tool tip; an edge: two) on a
+    plate with unknown mass-spring-damper dynamics; the tip slides on the plate and turns, the
+    controller (13) knows nothing of the plate. u_m commands the tangential acceleration a1^r:
+    the S1 coordinates of the pose PD a_cmd = a_d + kd (v_d - v) + kp e (least squares S1 u_m =
+    a_cmd, so that S1 u_m is a_cmd's orthogonal projection on the freedoms and the plate's
+    deflection along the normal, which the force channel must allow, never enters; docs/004
+    "Closed loop"); u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward
+    target plus integral action on the measured contact force, per vertex: u_f has r entries,
+    each ``u_f_target``). Logged: the motion channel's error |Pi e| (Pi the orthogonal
+    projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T a_cmd would drive to zero),
+    tangential tracking error, contact force, plate motion, the residuals of (14) and (15), the
+    controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``), the frame's acceleration a^r, the
+    plant's state (q, v, y, y_dot) and held torque, the desired pose, velocity and acceleration
+    and the force integral."""
     vertices = vertices_of(task)
     contact = task.contact
     assert contact is not None and contact.normals is not None
@@ -223,8 +226,9 @@ def push_scenario(
     amp, w = 0.05, 3.0
     log = Log()
     zeros6 = np.zeros(6)
-    integral = 0.0
-    last: dict[str, float] = {}
+    r = contact.rank
+    integral = np.zeros(r)
+    last: dict[str, np.ndarray] = {}
 
     def controller(t: float, x: State) -> np.ndarray:
         nonlocal integral
@@ -241,22 +245,25 @@ def push_scenario(
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
             integral += dt * (f_d - last["alpha"])
-        u_f = np.array([f_d + force_gain * integral])
+        u_f = f_d + force_gain * integral
         out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
                                             tau_0=-5.0 * x.v)
         dyn = plant.solve(t, x, out["tau"], stabilize=False)
-        last["alpha"] = float(dyn.alpha[0])
+        last["alpha"] = np.array(dyn.alpha, dtype=float)
         a_r = dyn.frame_acceleration  # a^r of Eq. (1): the frame's acceleration
         a1 = out["T1"].T @ a_r
         a2 = T2.T @ a_r
         f2_c = out["S2"].reshape(6, -1).T @ dyn.f_c
         combined = f2_c + np.linalg.solve(np.reshape(out["Phi_22_r"], (a2.size, a2.size)), a2)
         e_t = e[:3] - normal * (normal @ e[:3])
+        # r = 1 (one vertex) logs scalars, r > 1 one entry per vertex
+        alpha, u_f_log, combined_log = ((dyn.alpha[0], u_f[0], combined[0]) if r == 1 else
+                                        (np.array(dyn.alpha, dtype=float), u_f, combined))
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
                 t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r,
-                orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
-                combined=combined[0],
+                orientation_error=np.linalg.norm(e[3:]), alpha=alpha, u_f=u_f_log, s=x.y[0],
+                combined=combined_log,
                 motion_residual=relative(a1, u_m),
                 force_residual=relative(combined, u_f), **_plant_record(x, out["tau"]),
                 p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d, integral=integral)
