@@ -283,14 +283,34 @@ def _inertia(value: Any, path: Path) -> np.ndarray:
     return inertia
 
 
+def _distinct(arm: ArmSpec, taken: pin.Model) -> tuple[pin.Model, str]:
+    """``arm``'s model with each joint and frame name that ``taken`` already has prefixed by the
+    arm's name (two arms from one URDF: ``right_shoulder_pan_joint``), and its flange frame's
+    name in that model; Pinocchio's ``appendModel`` refuses conflicting names."""
+    model = arm.robot.model.copy()
+    joints, frames = set(taken.names), {f.name for f in taken.frames}
+    flange = arm.robot.frame
+    for j in range(1, model.njoints):
+        if model.names[j] in joints:
+            model.names[j] = f"{arm.name}_{model.names[j]}"
+    for i, frame in enumerate(model.frames):
+        if frame.name != "universe" and frame.name in frames:
+            if i == arm.robot.frame_id:
+                flange = f"{arm.name}_{frame.name}"
+            frame.name = f"{arm.name}_{frame.name}"
+            model.frames[i] = frame
+    return model, flange
+
+
 def workcell_model(arms: tuple[ArmSpec, ...], mass: float, inertia: np.ndarray,
                    grips: np.ndarray) -> pin.Model:
     """The workcell as one Pinocchio tree: arm 1 -> its gripper joint -> the object (frame
     "object"); every other arm -> its gripper joint (frame "<name>_grip", to be welded to
-    the object's grip point): q = [q_1, phi_1, q_2, phi_2, ...]."""
+    the object's grip point): q = [q_1, phi_1, q_2, phi_2, ...]. A joint or frame name an
+    earlier arm has already is prefixed by the arm's name (``_distinct``)."""
 
-    def gripper(model: pin.Model, arm: ArmSpec) -> tuple[int, pin.SE3]:
-        flange = model.frames[model.getFrameId(arm.robot.frame)]
+    def gripper(model: pin.Model, arm: ArmSpec, flange_name: str) -> tuple[int, pin.SE3]:
+        flange = model.frames[model.getFrameId(flange_name)]
         at = flange.placement * pin.SE3(np.eye(3), arm.offset)
         if arm.axis is None:
             return flange.parentJoint, at
@@ -305,13 +325,14 @@ def workcell_model(arms: tuple[ArmSpec, ...], mass: float, inertia: np.ndarray,
         return jid, pin.SE3.Identity()
 
     model = arms[0].robot.model.copy()
-    jid, at = gripper(model, arms[0])
+    jid, at = gripper(model, arms[0], arms[0].robot.frame)
     centre = at * pin.SE3(np.eye(3), -grips[0])
     model.appendBodyToJoint(jid, pin.Inertia(mass, np.zeros(3), inertia), centre)
     model.addFrame(pin.Frame("object", jid, centre, pin.FrameType.OP_FRAME))
     for arm in arms[1:]:
-        model = pin.appendModel(model, arm.robot.model, 0, pin.SE3.Identity())
-        jid, at = gripper(model, arm)
+        arm_model, flange = _distinct(arm, model)
+        model = pin.appendModel(model, arm_model, 0, pin.SE3.Identity())
+        jid, at = gripper(model, arm, flange)
         model.addFrame(pin.Frame(f"{arm.name}_grip", jid, at, pin.FrameType.OP_FRAME))
     return model
 

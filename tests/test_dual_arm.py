@@ -397,6 +397,34 @@ def test_base_poses_and_rigid_grippers(tmp_path: Path) -> None:
         check_task(task)
 
 
+def test_two_arms_from_one_urdf(tmp_path: Path) -> None:
+    """Both arms from scara_left.urdf, the second's base 0.7 m along -y (where
+    scara_right.urdf's root joint puts it): pin.appendModel refused the second arm's joint and
+    frame names ("The two models have conflicting frame names", a ValueError out of the task
+    loader); they are now prefixed with the arm's name, and the workcell is scara_rod's: the
+    same joint-space M and object pose at random q (the generated workcell_model,
+    workcell_distribute and workcell_control gave bit-identical outputs on 100 states)."""
+    twin = WORKCELL.replace("robots/scara_right.urdf", "robots/scara_left.urdf").replace(
+        'flange = "scara_right_flange"', 'base = { xyz = [0.0, -0.7, 0.0], rpy = [0.0, 0.0, 0.0] }'
+        '\nflange = "scara_left_flange"')
+    task, plain = _variant(tmp_path / "twin", twin), _variant(tmp_path / "plain", WORKCELL)
+    names = [j.name for j in task.robot.joints]
+    assert names[5:] == ["right_scara_left_shoulder", "right_scara_left_elbow",
+                         "right_scara_left_quill", "right_scara_left_wrist", "right_hinge"]
+    assert task.robot.model.existFrame("right_grip")
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        q = rng.uniform(-1.0, 1.0, task.robot.nq)
+        M, oMf = [], []
+        for robot in (task.robot, plain.robot):
+            data = robot.model.createData()
+            M.append(pin.crba(robot.model, data, q))
+            pin.framesForwardKinematics(robot.model, data, q)
+            oMf.append(data.oMf[robot.frame_id].homogeneous)
+        assert np.allclose(M[0], M[1], rtol=0, atol=1e-12)
+        assert np.allclose(oMf[0], oMf[1], rtol=0, atol=1e-12)
+
+
 def test_the_workcell_functions_need_a_workcell_task() -> None:
     from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, load_task
