@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from hybridgen.runtime.core.contract import UNIT_NORM_TOLERANCE
+
 
 class ModelError(ValueError):
     """A robot description that hybridgen cannot use; the message names the offending item."""
@@ -219,6 +221,25 @@ class Payload:
                            np.asarray(self.inertia, dtype=float))
 
 
+def check_joint_position(model: pin.Model, joint: object, position: np.ndarray, where: str
+                         ) -> None:
+    """A joint's nq position values (``joint``: a Pinocchio JointModel of ``model``) within
+    the model's position limits (1e-9 slack) and, for a continuous joint, a (cos, sin) pair of
+    unit norm: (2, 0) is no angle, and a locked joint there bakes a scaled rotation into the
+    model (det R = 16 at the Jaco's first joint); |c^2 + s^2 - 1| <= UNIT_NORM_TOLERANCE, the
+    generated code's ``unit_pairs`` check. ``ModelError`` naming ``where``."""
+    i, n = int(joint.idx_q), int(joint.nq)  # type: ignore[attr-defined]
+    lower = model.lowerPositionLimit[i : i + n]
+    upper = model.upperPositionLimit[i : i + n]
+    for k in range(n):
+        if not lower[k] - 1e-9 <= position[k] <= upper[k] + 1e-9:
+            raise ModelError(f"{where}: {position[k]:g} is outside the joint limits "
+                             f"[{lower[k]:g}, {upper[k]:g}]")
+    if n == 2 and abs(position[0] ** 2 + position[1] ** 2 - 1.0) > UNIT_NORM_TOLERANCE:
+        raise ModelError(f"{where}: a continuous joint's (cos, sin) = ({position[0]:g}, "
+                         f"{position[1]:g}) must have unit norm")
+
+
 def unique_frame_names(model: pin.Model) -> pin.Model:
     """``model``, or a copy in which every frame name is unique. A URDF may give a link and a
     joint one name (so100's link 'gripper' and the joint 'gripper' that moves its jaw; z1's
@@ -289,6 +310,7 @@ def build_robot(
                 )
             if not np.all(np.isfinite(position)):
                 raise ModelError(f"lock_positions.{name}: must be finite, got {value!r}")
+            check_joint_position(model, joint, position, f"lock_positions.{name}")
             q_ref[joint.idx_q : joint.idx_q + joint.nq] = position
         model = pin.buildReducedModel(model, [model.getJointId(n) for n in lock], q_ref)
     model = unique_frame_names(model)

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hybridgen.runtime.core.contract import RESIDUAL_TOLERANCE
+from hybridgen.runtime.core.contract import RESIDUAL_TOLERANCE, UNIT_NORM_TOLERANCE
 
 from .contact import ContactError, ContactSpec, parse_contact
 from .dual_arm import WorkcellSpec, parse_workcell
@@ -72,7 +72,8 @@ ROBOT_KEYS = {
                  "the operational frame: pose, J and contact forces refer to it"),
     "lock": Key("list of joint names", "", "[]", "joints removed from the model"),
     "lock_positions": Key("table {joint = [numbers]}", "rad, m", "neutral",
-                          "the nq_j values at which a locked joint is held"),
+                          "the nq_j values at which a locked joint is held, within its limits "
+                          "(a continuous joint: a unit (cos, sin))"),
     "payload": Key("table", "", "none",
                    "a rigid body held by the operational frame: [robot.payload]"),
     "wrist": Key("table", "", "none", "an end effector on a spring and damper at the "
@@ -87,7 +88,8 @@ ROBOT_KEYS = {
     "gravity_in_torque": Key("bool", "", "true",
                              "false: every torque command omits g(q), which the robot adds "
                              "(libfranka's convention); the functions then output g"),
-    "q_reference": Key("nq numbers, within the joint limits", "rad, m", "none",
+    "q_reference": Key("nq numbers, within the joint limits, unit (cos, sin) pairs", "rad, m",
+                       "none",
                        "a configuration where the task's contact or surface holds: the "
                        "viewer's default q and a start for the scenarios"),
 }
@@ -277,6 +279,12 @@ def _q_reference(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, A
         if not lower[i] - 1e-9 <= x <= upper[i] + 1e-9:
             raise TaskError(f"{path}: field '{where}[{i}]' = {x:g} is outside the joint "
                             f"limits [{lower[i]:g}, {upper[i]:g}]")
+    for joint in robot.joints:
+        i = joint.idx_q
+        if joint.kind == "continuous" and abs(q[i] ** 2 + q[i + 1] ** 2 - 1) > UNIT_NORM_TOLERANCE:
+            raise TaskError(f"{path}: field '{where}[{i}:{i + 2}]': the (cos, sin) of the "
+                            f"continuous joint '{joint.name}', ({q[i]:g}, {q[i + 1]:g}), must "
+                            "have unit norm")
     return {"q_reference": q}
 
 

@@ -257,6 +257,34 @@ def test_q_reference_errors_name_the_field(tmp_path, value, message):
         load_task(path)
 
 
+JACO = '[robot]\nexample_robot_data = "kinova"\nframe = "j2s6s200_end_effector"\n'
+
+
+@pytest.mark.parametrize(("robot", "message"), [
+    # the Jaco's first joint is continuous: q holds its (cos, sin), norm 0.95 here
+    (JACO + "q_reference = [0.9, 0.3, 3.0, 1.5, 1.0, 0.0, 2.5, 1.0, 0.0]\n",
+     r"field 'robot.q_reference\[0:2\]': the \(cos, sin\) of the continuous joint "
+     r"'j2s6s200_joint_1', \(0.9, 0.3\), must have unit norm"),
+    (JACO + 'lock = ["j2s6s200_joint_1"]\nlock_positions = { j2s6s200_joint_1 = [0.9, 0.3] }\n',
+     r"lock_positions.j2s6s200_joint_1: a continuous joint's \(cos, sin\) = \(0.9, 0.3\) "
+     "must have unit norm"),
+    (JACO + 'lock = ["j2s6s200_joint_1"]\nlock_positions = { j2s6s200_joint_1 = [2.0, 0.0] }\n',
+     r"lock_positions.j2s6s200_joint_1: 2 is outside the joint limits \[-1.01, 1.01\]"),
+    ('[robot]\nexample_robot_data = "so101"\nframe = "gripper_frame_link"\n'
+     'lock = ["wrist_flex"]\nlock_positions = { wrist_flex = [10.0] }\n',
+     r"lock_positions.wrist_flex: 10 is outside the joint limits \[-1.65806, 1.65806\]"),
+])
+def test_positions_that_are_no_configuration_are_refused(tmp_path, robot, message):
+    """A continuous joint's (cos, sin) off the unit circle, a locked joint beyond its limits:
+    both were accepted; the Jaco's first joint locked at (2, 0) baked a rotation scaled by 2
+    into the model (det oMf.R = 16: every generated function silently wrong), a q_reference
+    off the circle is refused by every generated function's unit_pairs check at run time."""
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + robot + '[codegen]\nfunctions = ["dynamics"]\n')
+    with pytest.raises(TaskError, match=message):
+        load_task(path)
+
+
 # A residual output of the task's coordinates function at robot.q_reference: the declared
 # configuration is on the surface or the environment (residuals measured 2.5e-7 to 5.8e-7: the
 # tasks' q carry 1.57 for pi/2; the residual tolerance is 1e-3).
