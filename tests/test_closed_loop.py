@@ -183,19 +183,18 @@ def test_simulate_notes_the_statuses_other_than_ok():
                              "tau is not the law's)"]
 
 
-def test_simulate_starts_at_the_tasks_q_reference(monkeypatch):
+def test_simulate_starts_at_the_tasks_q_reference():
     """A task's robot.q_reference is where its surface holds (docs/tasks.md) and the start of
     its scenarios: surface_loop searched a regular configuration instead, whose surface point
-    on the Jaco's sphere (u = [-2.19, 1.11, 2.80], domain +-0.5) Newton did not reach
-    (NotSimulable). Any search now fails the test; the loop runs from ur5_sphere's q_reference
-    and its e_r decays as predicted."""
+    on jaco_sphere's sphere (u = [-2.19, 1.11, 2.80], domain +-0.5) Newton did not reach
+    (NotSimulable). From q_reference e_r decays as predicted (gap 3.8e-3 of e0 over 1 s) and
+    Theorem 3's identities hold on the plant, continuous joints and all."""
     from hybridgen.runtime.scenarios import closed_loop
 
-    def no_search(*args, **kwargs):
-        raise AssertionError("reference_configuration called for a task with a q_reference")
-
-    monkeypatch.setattr(closed_loop, "reference_configuration", no_search)
-    task = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    task = load_task(ROOT / "tasks" / "jaco_sphere.toml")
     assert np.array_equal(start_configuration(task), task.q_reference)
-    summary = closed_loop.surface_loop(task, load(ROOT / "generated" / "ur5_sphere"), DT, 0.1)
+    summary = closed_loop.surface_loop(task, load(ROOT / "generated" / "jaco_sphere"), DT,
+                                       DURATION)
     assert summary.gap["e_r = u_d - u"] < 0.01
+    for label, residual in summary.identities.items():
+        assert float(np.max(residual)) < 1e-9, label

@@ -31,10 +31,13 @@ ROOT = Path(__file__).resolve().parents[1]
 UR5_SPHERE_Q = np.array([0.0, -1.2, 1.5, -0.3, 1.57, 0.0])
 UR5_PLANE_Q = np.array([0.5, -1.3, 1.7, -0.4, 0.9, 0.2])
 PLANE_U = np.array([0.396548, 0.251272, 1.570796, -0.2, 2.741593])
+JACO_SPHERE_Q = np.array([1.0, 0.0, 3.0, 1.5, 0.8775825618903728, 0.479425538604203, 2.5,
+                          0.955336489125606, 0.29552020666133955])
 EXAMPLES = {  # task, reference q, a point inside the domain to sample around
     "cartesian3_peg": (np.zeros(3), np.array([0.2])),
     "ur5_sphere": (UR5_SPHERE_Q, np.zeros(3)),
     "ur5_figure8": (UR5_PLANE_Q, PLANE_U),
+    "jaco_sphere": (JACO_SPHERE_Q, np.zeros(3)),  # continuous joints: q of 9, (cos, sin)
 }
 
 

@@ -372,6 +372,15 @@ def _zero_configuration(values: dict) -> dict:
     return {**values, "q": np.zeros_like(values["q"])}
 
 
+def _jaco_wrist_aligned(values: dict) -> dict:
+    """The Jaco (nq = 9, continuous joints 1, 4, 6 in (cos, sin): q = 0 is no configuration)
+    at jaco_sphere's q_reference with its wrist joint 5 at pi (spherical wrist aligned: smallest
+    singular value of J 2.1e-14, pitch -0.07, clear of the Euler guard, which the Jaco's zero
+    angles, at pitch pi/2, would trip first)."""
+    return {**values, "q": np.array([1.0, 0.0, 3.0, 1.5, 0.8775825618903728, 0.479425538604203,
+                                     np.pi, 0.955336489125606, 0.29552020666133955])}
+
+
 # Paper 002 (translational task, J_A = the 3 linear rows of J): configurations where J_A J_A^T
 # is singular, by nq: the wrist-locked UR5 at its elbow singularity (det J_A = 0 by bisection on
 # q3) and the Panda at a maximum of the tool point's distance from joint 2 (J_A^T (x - c) = 0
@@ -386,6 +395,12 @@ def _translational_singular(values: dict) -> dict:
     return {**values, "q": np.array(TRANSLATIONAL_SINGULAR_Q[len(values["q"])])}
 
 
+# The tool's x axis vertical (pitch = pi/2), by nq: the UR5, and the Jaco (nq = 9: its
+# q_reference of jaco_sphere moved until R_20 = -1, by Nelder-Mead; pitch 1.5707963).
+PITCH_UP_Q = {6: [0.0, 0.0, 0.0, 0.0, 0.0, -np.pi / 2],
+              9: [0.9913942802910389, -0.13090982012902203, 3.752938272794783,
+                  0.6113456349072657, 0.5378267317178709, 0.8430553995139782,
+                  3.1415926749159535, 0.9805700400767708, 0.19616930571279506]}
 GRASP_PITCHED_Q = (0.30695363097031136, 0.3595977657813205, 0.33346247028509596,
                    0.9090770963748972, 0.8435716119088121, 0.656358555650171,
                    -0.3321324925803007, -0.30741223107921717, -0.09552274601514754)
@@ -409,7 +424,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "cole_control": _zero_configuration,
     # the tool's x axis vertical: pitch = pi/2, the roll-pitch-yaw rate map singular
     "surface_coordinates": lambda values: {**values, "q": np.array(
-        [0.0, 0.0, 0.0, 0.0, 0.0, -np.pi / 2])},
+        PITCH_UP_Q[len(values["q"])])},
     # fingertips that put the measured pen at pitch = pi/2 - 1e-3 (test_multifinger's
     # _pitched_hand)
     "grasp": lambda values: {**values, "q": np.array(GRASP_PITCHED_Q)},
@@ -437,6 +452,18 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "workcell_distribute": _zero_configuration,
     "workcell_control": _zero_configuration,
 }
+# (task, function) whose singular input is not its kind's in PIVOT_RECIPES (``pivot_recipe``).
+TASK_PIVOT_RECIPES: dict[tuple[str, str], Callable[[dict], dict]] = {
+    ("jaco_sphere", "surface_dynamics"): _jaco_wrist_aligned,
+    ("jaco_sphere", "cole_control"): _jaco_wrist_aligned,
+}
+
+
+def pivot_recipe(task: str, fn_name: str) -> Callable[[dict], dict]:
+    """The input change that makes ``task``'s function ``fn_name`` singular."""
+    return TASK_PIVOT_RECIPES.get((task, fn_name), PIVOT_RECIPES[fn_name])
+
+
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
 # fit's Gram matrix): the committed environments have T of full rank everywhere, so no input
 # reaches SINGULAR here; tests/test_dynamic_environment.py generates an environment whose T
@@ -495,7 +522,7 @@ def test_singular_factorisation_is_refused(task, fn_name):
         assert np.isin(status, _accepted(fn)).all(), status
         return
     assert fn_name in PIVOT_RECIPES, f"{task}.{fn_name} has a pivot output and no recipe"
-    samples = [PIVOT_RECIPES[fn_name](values) for values in valid_inputs(fn)]
+    samples = [pivot_recipe(task, fn_name)(values) for values in valid_inputs(fn)]
     status, out = c_batch(task, fn, samples)
     assert_refused(status, out, "SINGULAR", fn, samples)
     with pytest.raises(StatusError) as err:
@@ -508,7 +535,7 @@ def test_singular_factorisation_is_refused(task, fn_name):
 # |cos(pitch)| >= EULER_PITCH_MARGIN, else 0: a step, no near-singular band): a plane's J_r is
 # constant, the sphere's has identity angle rows, the pen's G G^T depends on its rotation only.
 EULER_STEP = {("ur5_figure8", "surface_coordinates"), ("ur5_sphere", "surface_coordinates"),
-              ("hand_pen", "grasp")}
+              ("jaco_sphere", "surface_coordinates"), ("hand_pen", "grasp")}
 
 
 def _pivot_functions() -> list[tuple[str, str]]:
@@ -526,12 +553,14 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
     tolerances = MANIFESTS[task]["contract"]["tolerances"]
     low, high = tolerances["singular_threshold"], tolerances["near_singular_threshold"]
     base = valid_inputs(fn)[0]
-    target = PIVOT_RECIPES[fn_name](base)
+    target = pivot_recipe(task, fn_name)(base)
     lo, hi = 0.0, 1.0
     for _ in range(200):
         t = 0.5 * (lo + hi)
         values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
                   for k in base}
+        if "q" in values and _continuous(task):  # each (cos, sin) back on its circle
+            values["q"] = unit_pairs(task, values["q"])
         try:
             out = fn(**values)
         except StatusError as err:
@@ -645,7 +674,7 @@ NO_OVERFLOW = {
     ("panda_push", "contact"),
     ("panda_rod_franka", "payload"),  # q enters through sin and cos only
     ("ur5_figure8", "surface"), ("ur5_figure8", "surface_coordinates"),
-    ("ur5_sphere", "surface_coordinates"),
+    ("ur5_sphere", "surface_coordinates"), ("jaco_sphere", "surface_coordinates"),
     # paper 003: a plane's Gamma is affine in s (T constant, T_dot s_dot = 0, n_E linear); the
     # fit's q enters through sin and cos, q_dot linearly, and A cancels in each step
     ("ur5_spring_plate", "environment"), ("panda_rigid_plane", "environment"),

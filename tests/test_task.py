@@ -289,12 +289,14 @@ def test_positions_that_are_no_configuration_are_refused(tmp_path, robot, messag
 # configuration is on the surface or the environment (residuals measured 2.5e-7 to 5.8e-7: the
 # tasks' q carry 1.57 for pi/2; the residual tolerance is 1e-3).
 ON_MODEL = {"ur5_sphere": "surface_coordinates", "ur5_figure8": "surface_coordinates",
-            "ur5_crank": "environment_coordinates", "ur5_spring_plate": "environment_coordinates"}
+            "ur5_crank": "environment_coordinates", "ur5_spring_plate": "environment_coordinates",
+            "jaco_sphere": "surface_coordinates"}
 
 
 @pytest.mark.parametrize("name", ON_MODEL)
 def test_q_reference_is_on_the_tasks_model(name):
     import numpy as np
+    import pinocchio as pin
 
     from hybridgen.runtime.core.module import load
 
@@ -308,6 +310,6 @@ def test_q_reference_is_on_the_tasks_model(name):
     out = fn(**args)
     assert fn.last_status == 0
     assert out["residual"][0] < 1e-6
-    # q = 0 is far off it.
-    args["q"] = np.zeros(task.robot.nq)
+    # 0.3 rad away on every joint (continuous ones along their circle) is far off it.
+    args["q"] = pin.integrate(task.robot.model, args["q"], np.full(task.robot.nv, 0.3))
     assert fn(**args)["residual"][0] > 1e-2
