@@ -272,31 +272,33 @@ def _stable_real_gains(values: dict, rng: np.random.Generator) -> dict:
 
 
 @functools.cache
-def _panda_tcp() -> tuple:
-    """The Panda (fingers locked) and its panda_hand_tcp frame: the robot of every task that
-    generates tick_000_pd (panda_rod, panda_plane, panda_rod_franka)."""
+def _operational_frame(task: str) -> tuple:
+    """The robot of tasks/<task>.toml and its operational frame (model, data, frame id)."""
     from hybridgen.derive.task import load_task
 
-    robot = load_task(ROOT / "tasks" / "panda_rod.toml").robot
+    robot = load_task(ROOT / "tasks" / f"{task}.toml").robot
     return robot.model, robot.model.createData(), robot.frame_id
 
 
-def _pose_reference(values: dict, rng: np.random.Generator) -> dict:
-    """p_d, R_d within 0.1 m and 1 rad of the operational frame's pose at q (Pinocchio), so
-    that the rotation error stays clear of pi (ROTATION_ERROR_MARGIN: a uniform random R_d is
-    refused in about 6 % of draws); a q that is not finite (a fuzzed q) keeps p_d, R_d."""
-    import pinocchio as pin
+def _pose_reference(task: str) -> Callable[[dict, np.random.Generator], dict]:
+    """The recipe: p_d, R_d within 0.1 m and 1 rad of ``task``'s operational frame pose at q
+    (Pinocchio), so that the rotation error stays clear of pi (ROTATION_ERROR_MARGIN: a
+    uniform random R_d is refused in about 6 % of draws); a q that is not finite (a fuzzed
+    q) keeps p_d, R_d."""
+    def recipe(values: dict, rng: np.random.Generator) -> dict:
+        import pinocchio as pin
 
-    q = np.asarray(values["q"], dtype=float)
-    if not np.isfinite(q).all():
-        return values
-    model, data, frame = _panda_tcp()
-    pin.framesForwardKinematics(model, data, q)
-    oMf = data.oMf[frame]
-    axis = rng.standard_normal(3)
-    R_d = pin.exp3(rng.uniform(0.0, 1.0) * axis / np.linalg.norm(axis)) @ oMf.rotation
-    return {**values, "p_d": oMf.translation + rng.uniform(-0.1, 0.1, 3),
-            "R_d": R_d.reshape(np.shape(values["R_d"]))}
+        q = np.asarray(values["q"], dtype=float)
+        if not np.isfinite(q).all():
+            return values
+        model, data, frame = _operational_frame(task)
+        pin.framesForwardKinematics(model, data, q)
+        oMf = data.oMf[frame]
+        axis = rng.standard_normal(3)
+        R_d = pin.exp3(rng.uniform(0.0, 1.0) * axis / np.linalg.norm(axis)) @ oMf.rotation
+        return {**values, "p_d": oMf.translation + rng.uniform(-0.1, 0.1, 3),
+                "R_d": R_d.reshape(np.shape(values["R_d"]))}
+    return recipe
 
 
 def _pushing(values: dict, rng: np.random.Generator) -> dict:
@@ -316,7 +318,9 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tick_000": _stable_force_gains,  # paper 000's fused tick carries force_loop's gains
     "tick_000_special": _stable_force_gains,  # tick_000 with the task's constants folded in
     "tick_000_real": _stable_real_gains,  # and its real-contact tick the damping's region
-    "tick_000_pd": _all(_stable_force_gains, _pose_reference),  # and a reachable pose error
+    # and a reachable pose error, on the Panda of panda_rod unless a task is named
+    # (TASK_PRECONDITIONS)
+    "tick_000_pd": _all(_stable_force_gains, _pose_reference("panda_rod")),
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
 }
@@ -324,21 +328,32 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
 precondition the kernel evaluates, which independent random inputs break)."""
 
 
+TASK_PRECONDITIONS: dict[str, Callable[[str], Callable[[dict, np.random.Generator], dict]]] = {
+    "tick_000_pd": lambda task: _all(_stable_force_gains, _pose_reference(task)),
+}
+"""Function kind -> its PRECONDITIONS recipe for the robot of a named task (tick_000_pd's pose
+reference is the operational frame's pose at q: on the Panda's model a UR10's q was refused by
+Pinocchio, 'wrong argument size', and the campaign stopped)."""
+
+
 def satisfy_preconditions(fn: str, values: dict, rng: np.random.Generator,
-                          keep: tuple[str, ...] = ()) -> dict:
-    """``values`` changed by PRECONDITIONS[fn], except the ports in ``keep`` (a fuzzed port
+                          keep: tuple[str, ...] = (), task: str | None = None) -> dict:
+    """``values`` changed by PRECONDITIONS[fn] (TASK_PRECONDITIONS[fn] for the robot of
+    tasks/<task>.toml, where ``task`` is named), except the ports in ``keep`` (a fuzzed port
     stays as drawn: a random N still gets an orthogonal T, a random T is not repaired)."""
-    repaired = PRECONDITIONS.get(fn, lambda v, g: v)(values, rng)
+    recipe = (TASK_PRECONDITIONS[fn](task) if task is not None and fn in TASK_PRECONDITIONS
+              else PRECONDITIONS.get(fn, lambda v, g: v))
+    repaired = recipe(values, rng)
     return {name: values[name] if name in keep else repaired[name] for name in values}
 
 
 def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int,
-           pairs: tuple[int, ...] = (), fn: str = "") -> np.ndarray:
+           pairs: tuple[int, ...] = (), fn: str = "", task: str | None = None) -> np.ndarray:
     """count flat input rows of class ``kind``: in every row one port (``random``,
     ``extreme``, ``structured``) or every port (``valid``) is drawn from the class, the others
     valid (a valid q with unit (cos, sin) pairs at ``pairs``, the continuous joints; the
-    preconditions of function kind ``fn`` met, ``satisfy_preconditions``, but by the port
-    drawn from another class)."""
+    preconditions of function kind ``fn`` met, ``satisfy_preconditions`` on the robot of
+    ``task``, but by the port drawn from another class)."""
     rng = np.random.default_rng(seed)
     rows = np.empty((count, sum(p.size for p in fn_ports)))
     for r in range(count):
@@ -351,7 +366,7 @@ def inputs(fn_ports: list[PortInfo], kind: str, count: int, seed: int,
                 value = _unit_pairs(value, pairs)
             values[port.name] = value
         keep = () if kind == "valid" else (fn_ports[target].name,)
-        values = satisfy_preconditions(fn, values, rng, keep)
+        values = satisfy_preconditions(fn, values, rng, keep, task)
         rows[r] = np.concatenate([_flat(port, values[port.name]) for port in fn_ports])
     return rows
 
@@ -398,7 +413,9 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
     codes = {int(c) for c in manifest["contract"]["status_codes"]}
     fn_in, fn_out = ports(spec["inputs"]), ports(spec["outputs"])
     pairs = tuple(j["idx_q"] for j in manifest["robot"]["joints"] if j["kind"] == "continuous")
-    rows = inputs(fn_in, kind, count, seed, pairs, fn)
+    task = Path(manifest["task"]["file"]).stem
+    rows = inputs(fn_in, kind, count, seed, pairs, fn,
+                  task if (ROOT / "tasks" / f"{task}.toml").is_file() else None)
     binary = driver(task_dir, build_dir)
     which = list(manifest["functions"]).index(fn)
     src = build_dir / f"{task_dir.name}_{fn}_{kind}.in"

@@ -9,6 +9,7 @@ import subprocess
 from pathlib import Path
 
 import fuzz
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,3 +51,26 @@ def test_the_embedding_loop_is_clean_under_valgrind(tmp_path):
                           capture_output=True, text=True, check=False, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "ERROR SUMMARY: 0 errors" in proc.stderr
+
+
+def test_pose_reference_is_on_the_fuzzed_tasks_robot():
+    """tick_000_pd's recipe draws p_d, R_d near the operational frame's pose at q: on the
+    Panda's model for every task, so a UR10 (or any robot but the Panda) task's campaign
+    stopped at Pinocchio's 'wrong argument size'. With the task named (``run`` names it from
+    the manifest) the pose is that task's robot's: here ur5_edge's tool0 at a UR5 q."""
+    import pinocchio as pin
+
+    from hybridgen.derive.task import load_task
+
+    robot = load_task(ROOT / "tasks" / "ur5_edge.toml").robot
+    q = np.array([0.3, -1.0, 1.2, 0.4, 0.5, 0.7])
+    values = {"q": q, "p_d": np.zeros(3), "R_d": np.eye(3), "k_p": np.zeros(2),
+              "k_i": np.zeros(2), "dt": np.array([1e-3])}
+    out = fuzz.satisfy_preconditions("tick_000_pd", values, np.random.default_rng(0),
+                                     task="ur5_edge")
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    oMf = data.oMf[robot.frame_id]
+    assert np.abs(out["p_d"] - oMf.translation).max() <= 0.1
+    angle = np.linalg.norm(pin.log3(out["R_d"] @ oMf.rotation.T))
+    assert 0.0 < angle <= 1.0
