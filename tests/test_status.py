@@ -135,7 +135,7 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
                 values[port.name] = rng.uniform(-1.0, 1.0, port.shape)
         if "q" in values:  # unit (cos, sin) pairs for continuous joints (unit_pairs)
             values["q"] = unit_pairs(fn.task, values["q"])
-        values = fuzz.satisfy_preconditions(fn.name, values, rng)
+        values = fuzz.satisfy_preconditions(fn.name, values, rng, task=fn.task)  # its robot
         if (any("condition" in p["checks"] for p in fn.spec["outputs"])
                 and c_batch(fn.task, fn, [values])[0][0] == CODE["INVALID_INPUT"]):
             continue
