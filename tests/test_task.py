@@ -115,6 +115,33 @@ def test_preconditions_name_the_function_and_the_field(tmp_path, text, message):
     assert str(path) in str(err.value)
 
 
+FIVE_DOF = ('[robot]\nexample_robot_data = "so101"\nframe = "gripper_frame_link"\n'
+            'lock = ["gripper"]\n')
+WRIST = ('[robot.wrist]\nmass = 0.4\ncom = [0.0, 0.0, 0.02]\n'
+         'inertia = [4e-4, 4e-4, 2e-4, 0.0, 0.0, 0.0]\n'
+         'stiffness = [4e3, 4e3, 4e3, 40.0, 40.0, 40.0]\n'
+         'damping = [4.0, 4.0, 4.0, 0.01, 0.01, 0.01]\n')
+
+
+@pytest.mark.parametrize("fn", ["contact_dynamics", "decoupled_control", "tick_000",
+                                "tick_000_real", "tick_000_pd", "unknown_env_control",
+                                "wrist_tick"])
+def test_functions_of_lambda_0_need_six_joints(tmp_path, fn):
+    """A 5-DoF arm (so101, gripper locked) with a point contact: J M^-1 J^T (6 x 6) has rank 5
+    at every q, so every function that factorises it returned STATUS_SINGULAR on every call
+    (decoupled_control and tick_000: 200 of 200 random states); refused at configuration time
+    instead, naming the function and nv (003's functions already were)."""
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + FIVE_DOF + (WRIST if fn == "wrist_tick" else "")
+                    + '[contact]\nvertices = [{ position = [0.0, 0.0, 0.0], '
+                    f'normal = [0.0, 0.0, -1.0] }}]\n[codegen]\nfunctions = ["{fn}"]\n')
+    with pytest.raises(TaskError) as err:
+        check_task(load_task(path))
+    assert (f"field 'codegen.functions': '{fn}' needs nv >= 6 joints (J M^-1 J^T, 6 x 6, must "
+            "be invertible); the robot has nv = 5") in str(err.value)
+    assert str(path) in str(err.value)
+
+
 def test_the_parser_does_not_check_the_registry(tmp_path):
     """load_task only parses: an unknown function passes it, check_task (and the registry's
     lookup in codegen) refuses it."""
@@ -230,16 +257,46 @@ def test_q_reference_errors_name_the_field(tmp_path, value, message):
         load_task(path)
 
 
+JACO = '[robot]\nexample_robot_data = "kinova"\nframe = "j2s6s200_end_effector"\n'
+
+
+@pytest.mark.parametrize(("robot", "message"), [
+    # the Jaco's first joint is continuous: q holds its (cos, sin), norm 0.95 here
+    (JACO + "q_reference = [0.9, 0.3, 3.0, 1.5, 1.0, 0.0, 2.5, 1.0, 0.0]\n",
+     r"field 'robot.q_reference\[0:2\]': the \(cos, sin\) of the continuous joint "
+     r"'j2s6s200_joint_1', \(0.9, 0.3\), must have unit norm"),
+    (JACO + 'lock = ["j2s6s200_joint_1"]\nlock_positions = { j2s6s200_joint_1 = [0.9, 0.3] }\n',
+     r"lock_positions.j2s6s200_joint_1: a continuous joint's \(cos, sin\) = \(0.9, 0.3\) "
+     "must have unit norm"),
+    (JACO + 'lock = ["j2s6s200_joint_1"]\nlock_positions = { j2s6s200_joint_1 = [2.0, 0.0] }\n',
+     r"lock_positions.j2s6s200_joint_1: 2 is outside the joint limits \[-1.01, 1.01\]"),
+    ('[robot]\nexample_robot_data = "so101"\nframe = "gripper_frame_link"\n'
+     'lock = ["wrist_flex"]\nlock_positions = { wrist_flex = [10.0] }\n',
+     r"lock_positions.wrist_flex: 10 is outside the joint limits \[-1.65806, 1.65806\]"),
+])
+def test_positions_that_are_no_configuration_are_refused(tmp_path, robot, message):
+    """A continuous joint's (cos, sin) off the unit circle, a locked joint beyond its limits:
+    both were accepted; the Jaco's first joint locked at (2, 0) baked a rotation scaled by 2
+    into the model (det oMf.R = 16: every generated function silently wrong), a q_reference
+    off the circle is refused by every generated function's unit_pairs check at run time."""
+    path = tmp_path / "task.toml"
+    path.write_text('name = "x"\n' + robot + '[codegen]\nfunctions = ["dynamics"]\n')
+    with pytest.raises(TaskError, match=message):
+        load_task(path)
+
+
 # A residual output of the task's coordinates function at robot.q_reference: the declared
 # configuration is on the surface or the environment (residuals measured 2.5e-7 to 5.8e-7: the
 # tasks' q carry 1.57 for pi/2; the residual tolerance is 1e-3).
 ON_MODEL = {"ur5_sphere": "surface_coordinates", "ur5_figure8": "surface_coordinates",
-            "ur5_crank": "environment_coordinates", "ur5_spring_plate": "environment_coordinates"}
+            "ur5_crank": "environment_coordinates", "ur5_spring_plate": "environment_coordinates",
+            "jaco_sphere": "surface_coordinates"}
 
 
 @pytest.mark.parametrize("name", ON_MODEL)
 def test_q_reference_is_on_the_tasks_model(name):
     import numpy as np
+    import pinocchio as pin
 
     from hybridgen.runtime.core.module import load
 
@@ -253,6 +310,6 @@ def test_q_reference_is_on_the_tasks_model(name):
     out = fn(**args)
     assert fn.last_status == 0
     assert out["residual"][0] < 1e-6
-    # q = 0 is far off it.
-    args["q"] = np.zeros(task.robot.nq)
+    # 0.3 rad away on every joint (continuous ones along their circle) is far off it.
+    args["q"] = pin.integrate(task.robot.model, args["q"], np.full(task.robot.nv, 0.3))
     assert fn(**args)["residual"][0] > 1e-2
