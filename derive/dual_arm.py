@@ -517,7 +517,9 @@ class Workcell:
 
     def safe(self, q_dot: cs.SX, damping: tuple[float, ...]) -> cs.SX:
         """tau_safe = g_i(q_i) + J_i^T w_i - D q_dot: each arm's gravity, its lever-rule share
-        of the object's weight as a vertical force at its grip, joint damping; hinges 0."""
+        of the object's weight as a vertical force at its grip, joint damping; hinges 0 (their
+        damping too: a passive hinge takes no torque, and its effort limit is none, so - D q_dot
+        there reached -7e299 N m at q_dot = 1e300 rad/s, unclipped)."""
         g0, g1 = self.spec.grips[0], self.spec.grips[1]
         e = g0 - g1
         share0 = float(-g1 @ e / (e @ e))
@@ -526,7 +528,8 @@ class Workcell:
         for arm, share in zip(self.arms, (share0, 1.0 - share0), strict=True):
             F = sx(share * weight)
             parts.append(arm.g + cs.mtimes(arm.J.T, cs.vertcat(F, cross(arm.grip, F))))
-        return self.tau(parts) - sx(np.array(damping)) * q_dot
+        actuated = self.tau([cs.SX.ones(arm.robot.nv) for arm in self.spec.arms])
+        return self.tau(parts) - actuated * sx(np.array(damping)) * q_dot
 
 
 # --- ports ------------------------------------------------------------------------------------

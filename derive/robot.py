@@ -40,7 +40,7 @@ import casadi as cs
 import numpy as np
 import pinocchio as pin
 
-from hybridgen.runtime.core.contract import DT_RANGE
+from hybridgen.runtime.core.contract import DT_RANGE, NEAR_SINGULAR_THRESHOLD
 
 from .errors import TaskError
 from .linalg import Cholesky, min_ratio
@@ -559,6 +559,25 @@ def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.S
     sig.output("tau_safe", safe_torque(task.robot, q, q_dot, damping, gravity=False),
                PORT_TAU_SAFE_NO_GRAVITY)
     sig.output("g", g, PORT_G_ADDED)
+
+
+def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
+    """1 where an adaptive law may update its estimate this tick, else 0: the pivot ratio is
+    not below NEAR_SINGULAR_THRESHOLD and the law's torque ``tau`` (gravity included) is within
+    every finite effort limit (the wrapper's clip leaves it unchanged; the rate limit aside).
+
+    The estimate's rate carries the same amplification as the torque near a singularity (J_A⁻ᵀ
+    or Y ∝ 1/ratio, paper 002 (41), (66)), and the z_next of a degraded call is kept: one tick at
+    ratio 3e-6 moved π̂ by 770 and, carried back to a regular state, the law then asked 4.4e3
+    N m against 11 (docs/safety.md). Frozen adaptation on a saturated tick is also the usual
+    anti-windup of an adaptive law (the estimate does not learn from a torque never applied)."""
+    limits = np.array(effort_limits(task))
+    finite = np.isfinite(limits)
+    inside = pivot >= NEAR_SINGULAR_THRESHOLD
+    if finite.any():
+        excess = cs.fabs(tau[np.flatnonzero(finite).tolist()]) - sx(limits[finite])
+        inside = cs.logic_and(inside, cs.mmax(excess) <= 0)
+    return cs.if_else(inside, 1, 0)
 
 
 def build_dynamics(robot: Robot) -> Derived:

@@ -114,8 +114,15 @@ def assert_carries_the_contract(folder: Path) -> None:
                 if guard in body:  # a degraded code comes after every refusal
                     assert body.index(guard) > refusal
             if "saturate" in port["checks"]:
-                assert body.index(f"if (clipped && status < {up}_STATUS_SATURATED) status = "
-                                  f"{up}_STATUS_SATURATED;") > refusal
+                saturated = body.index(f"if (clipped && status < {up}_STATUS_SATURATED) "
+                                       f"status = {up}_STATUS_SATURATED;")
+                assert saturated > refusal
+                for pivot in (p["name"] for p in spec["outputs"] if "pivot" in p["checks"]):
+                    # near-singular and clipped: refused before SATURATED is given
+                    near = body.index(f"if (clipped && !(out->{pivot}[0] >= "
+                                      f"{contract.NEAR_SINGULAR_THRESHOLD!r})) ")
+                    assert near < saturated
+                    assert body[near:saturated].count("_STATUS_SINGULAR") == 1
             if "safe" in port["checks"]:  # a refusal keeps tau_safe (the refuse helper)
                 assert name == "tau_safe"
                 assert f"return {spec['c_function'][:-5]}_refuse(in, out, work, " in body

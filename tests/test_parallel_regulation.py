@@ -22,6 +22,7 @@ from hybridgen.derive.schemes.parallel_regulation import DT_MAX
 from hybridgen.derive.task import load_task
 from hybridgen.derive.task_space import joint_gravity_regressor as gravity_regressor
 from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime.core.contract import NEAR_SINGULAR_THRESHOLD
 
 from conftest import record_error
 from reference import rel_err
@@ -98,8 +99,11 @@ def theta_of(model: pin.Model) -> np.ndarray:
                            for j in range(1, model.njoints)])
 
 
-def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = None) -> dict:
-    """The paper's law in numpy: (48), (48) + (66), or (69) with (68), (70), (83)."""
+def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = None,
+                  limits: np.ndarray | None = None, pivot: float = 1.0) -> dict:
+    """The paper's law in numpy: (48), (48) + (66), or (69) with (68), (70), (83). The adaptive
+    estimate θ̂ is held where ``pivot`` (the call's pivot ratio) is below
+    NEAR_SINGULAR_THRESHOLD or τ exceeds ``limits`` (derive.robot.adaptation_gate)."""
     kP, kD, kF, kI = (inp[k].item() for k in ("k_P", "k_D", "k_F", "k_I"))
     z, dt = inp["z"], inp["dt"].item()
     delta_f = inp["f_d"] - inp["f_meas"]  # f = f_meas
@@ -139,6 +143,10 @@ def reference_law(kind: str, t: Terms, inp: dict, g_hat_q: np.ndarray | None = N
     tau = t.J.T @ u_free + g_hat_q
     if w is not None:
         tau = tau + t.null_damping(inp["k_N"].item(), w)
+    if kind == "parallel_pid_adaptive_gravity" and (
+            pivot < NEAR_SINGULAR_THRESHOLD
+            or (limits is not None and (np.abs(tau) > limits).any())):
+        z_next[1] = z[3:]
     out.update(tau=tau, u=u_free + t.jbar_t(g_hat_q), z_next=np.concatenate(z_next))
     return out
 
@@ -204,7 +212,8 @@ def test_law_matches_numpy_on_pinocchio(name, kind, tasks, modules):
         if kind == "parallel_pid":
             g_hat = t.G @ inp["theta_hat"]
         out = fn(**inp)
-        ref = reference_law(kind, t, inp, g_hat)
+        ref = reference_law(kind, t, inp, g_hat, np.array(effort_limits(task)),
+                            out["pivot_ratio"].item())
         for key, value in ref.items():
             err = rel_err(out[key] if key != "tau" else out["tau_unsaturated"], value)
             worst = max(worst, err)
@@ -641,11 +650,13 @@ def test_adaptive_law_cancels_the_cross_term_of_67(name, tasks, modules):
     """With θ̃ = θ − θ̂ (63), μ = (−B⁻¹ G(x) θ̃, 0, 0) and Q (61) with γ = δ k k_I / k_P, the
     generated update θ̂̇ = (θ̂_next − θ̂)/dt makes zᵀ Q μ + ν θ̃ᵀ θ̃̇ = 0 for every θ̃, i.e.
     ν θ̂̇ = −G(x)ᵀ (ẋ − δ ε − γ w n), at states of the contact (ι ∥ n, (49)–(52)); B = (J_A M⁻¹
-    J_Aᵀ)⁻¹, G(x) = J̄ᵀ G(q) from Pinocchio. The printed (66) is consistent with (63)."""
+    J_Aᵀ)⁻¹, G(x) = J̄ᵀ G(q) from Pinocchio. The printed (66) is consistent with (63). States
+    whose torque saturates (stiff contacts: 19 of the 20 on the Panda, whose wrists have 12 N m)
+    hold θ̂ (adaptation_gate): checked held; the identity on the others (at least one)."""
     task, fn = tasks[name], modules[name]["parallel_pid_adaptive_gravity"]
     rng = np.random.default_rng(31)
     kP, kD, kF, kI = GAINS.values()
-    worst = 0.0
+    worst, adapted = 0.0, 0
     for _ in range(STATES):
         q = random_q(task, rng, name)
         t = terms(task.robot.model, task.robot.frame_id, q)
@@ -661,6 +672,11 @@ def test_adaptive_law_cancels_the_cross_term_of_67(name, tasks, modules):
                    **_scalars(GAINS))
         out = fn(**inp)
         theta_dot = (out["z_next"][3:] - inp["z"][3:]) / inp["dt"].item()
+        if (np.abs(out["tau_unsaturated"]) > np.array(effort_limits(task))).any() or (
+                out["pivot_ratio"].item() < NEAR_SINGULAR_THRESHOLD):
+            assert not theta_dot.any()  # held: derive.robot.adaptation_gate
+            continue
+        adapted += 1
         d = f_d / k + n @ x0 - n @ x_d  # (52)
         x_dot = t.J @ inp["q_dot"]
         eps = x_d - t.x + d * n  # (50)
@@ -670,8 +686,8 @@ def test_adaptive_law_cancels_the_cross_term_of_67(name, tasks, modules):
         cross_row = -(x_dot - delta * eps - gamma * w * n) @ Gx  # zᵀ Q μ = cross_row θ̃
         worst = max(worst, rel_err(cross_row - nu * theta_dot, np.zeros_like(theta_dot))
                     / np.linalg.norm(cross_row))
-    record_error(name, "(66) cancels (67)'s cross term", worst, STATES)
-    assert worst < 1e-9
+    record_error(name, "(66) cancels (67)'s cross term", worst, adapted)
+    assert adapted > 0 and worst < 1e-9, (adapted, worst)
 
 
 @pytest.mark.parametrize("name", TASKS)

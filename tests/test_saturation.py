@@ -104,9 +104,11 @@ def test_hand_with_straight_fingers_is_refused():
 
 
 def test_near_the_wrist_singularity_is_degraded_then_refused():
-    """Approaching the UR5's wrist singularity along q5 (the same inputs otherwise): OK far
-    from it, NEAR_SINGULAR (or SATURATED, the larger code, when the torque also clips) in
-    between, SINGULAR at 1e-9 rad; |tau| never exceeds the effort limits at a status >= 0."""
+    """Approaching the UR5's wrist singularity along q5 (the same inputs otherwise): OK (or
+    SATURATED) far from it; below NEAR_SINGULAR_THRESHOLD NEAR_SINGULAR only while the law stays
+    within the effort limits, SINGULAR as soon as the wrapper would clip it (q5 = 1e-4, ratio
+    1.9e-9, law 1.4e3 N m against 28: SATURATED before, docs/safety.md), and SINGULAR at 1e-9
+    rad; |tau| never exceeds the effort limits at a status >= 0."""
     module = load(ROOT / "generated" / "ur5_edge")
     fn = module["decoupled_control"]
     limits = np.array(fn.spec["outputs"][0]["limits"], dtype=float)
@@ -123,9 +125,10 @@ def test_near_the_wrist_singularity_is_degraded_then_refused():
         seen.append(fn.last_status)
         assert (np.abs(out["tau"]) <= limits).all()
         if out["pivot_ratio"].item() < 1e-6:
-            assert fn.last_status in (CODE["NEAR_SINGULAR"], CODE["SATURATED"])
+            assert fn.last_status == CODE["NEAR_SINGULAR"]
+            assert np.array_equal(out["tau"], out["tau_unsaturated"])
     assert seen[0] in (CODE["OK"], CODE["SATURATED"]) and seen[-1] == CODE["SINGULAR"]
-    assert CODE["NEAR_SINGULAR"] in seen or CODE["SATURATED"] in seen[1:-1], seen
+    assert seen[3] == CODE["SINGULAR"], seen
 
 
 # --- saturation ------------------------------------------------------------------------------

@@ -115,7 +115,8 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
     test_valid_inputs_are_accepted): symmetric, spd and identity_plus_spd inputs SPD, positive
     ones in [0.5, 2], the rest in [-1, 1]; for a function with a ``condition`` output (a
     precondition on the inputs, e.g. a gain region), each sample is redrawn until the C accepts
-    it."""
+    it, and so is a torque command's sample that the C refuses SINGULAR (a random q near a
+    singularity, pivot ratio below NEAR_SINGULAR_THRESHOLD, whose law exceeds the limits)."""
     rng = np.random.default_rng(seed)
     samples = []
     while len(samples) < SAMPLES:
@@ -139,6 +140,9 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
         if (any("condition" in p["checks"] for p in fn.spec["outputs"])
                 and c_batch(fn.task, fn, [values])[0][0] == CODE["INVALID_INPUT"]):
             continue
+        if (_has_pivot(fn.spec) and _has_saturate(fn.spec)
+                and c_batch(fn.task, fn, [values])[0][0] == CODE["SINGULAR"]):
+            continue  # a random q near a singularity whose law exceeds the limits: refused
         samples.append(values)
     return samples
 
@@ -516,12 +520,36 @@ def _pivot_functions() -> list[tuple[str, str]]:
             if (task, fn) not in CONSTANT_PIVOT | EULER_STEP and fn not in GEOMETRIC_PIVOT]
 
 
+@cache
+def _kernel(task: str, fn_name: str):
+    """The CasADi export of generated/<task>'s function (the kernel, no wrapper checks)."""
+    import casadi as cs
+
+    return cs.Function.load(str(ROOT / "generated" / task / f"{task}_{fn_name}.casadi"))
+
+
+def _clipped(fn: GeneratedFunction, kernel: dict, values: dict) -> bool:
+    """Whether the wrapper clips the kernel's torque command: beyond tau_prev +- rate dt (a
+    rate limit) or beyond the effort limits (of tau + g with a limit_offset)."""
+    spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
+    law = np.asarray(kernel[spec["name"]], float).reshape(-1)
+    limits = np.array([np.inf if x is None else x for x in spec["limits"]])
+    offset = (np.asarray(kernel[spec["limit_offset"]], float).reshape(-1)
+              if spec.get("limit_offset") else 0.0)
+    rate = spec.get("rate_limit")
+    fast = rate is not None and bool(
+        (np.abs(law - values["tau_prev"]) > rate * np.asarray(values["dt"]).item()).any())
+    return fast or bool((np.abs(law + offset) > limits).any())
+
+
 @pytest.mark.parametrize(("task", "fn_name"), _pivot_functions())
 def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
     """Between a valid sample (t = 0) and its singular recipe (t = 1, SINGULAR), bisection on
     t finds inputs whose pivot ratio lies in [SINGULAR_THRESHOLD, NEAR_SINGULAR_THRESHOLD):
-    status NEAR_SINGULAR (+2) or, where the torque also saturates, the larger SATURATED (+3),
-    with the outputs kept (finite, the pivot ratio returned) and no exception."""
+    status NEAR_SINGULAR (+2) with the outputs kept (finite, the pivot ratio returned) and no
+    exception; or, for a torque command that the wrapper would clip there, SINGULAR (refused:
+    a near-singular law beyond the effort limits, docs/safety.md), the kernel's own pivot ratio
+    (the task's .casadi export) in the band and its torque beyond the limits."""
     fn = function(task, fn_name)
     tolerances = MANIFESTS[task]["contract"]["tolerances"]
     low, high = tolerances["singular_threshold"], tolerances["near_singular_threshold"]
@@ -536,6 +564,10 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
             out = fn(**values)
         except StatusError as err:
             assert err.status == CODE["SINGULAR"], err.status
+            kernel = _kernel(task, fn_name)(**values)
+            if _has_saturate(fn.spec) and low <= float(kernel["pivot_ratio"]) < high:
+                assert _clipped(fn, kernel, values), (t, float(kernel["pivot_ratio"]))
+                return
             hi = t
             continue
         ratio = out["pivot_ratio"].item()
@@ -543,8 +575,7 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
             lo = t
             continue
         assert low <= ratio < high
-        expected = ([CODE["NEAR_SINGULAR"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec)
-                                               else []) + _degraded_by_state(fn.spec))
+        expected = [CODE["NEAR_SINGULAR"]] + _degraded_by_state(fn.spec)
         assert fn.last_status in expected, fn.last_status
         assert all(np.isfinite(v).all() for v in out.values())
         status, flat = c_batch(task, fn, [values])

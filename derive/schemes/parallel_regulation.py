@@ -61,7 +61,7 @@ from hybridgen.runtime.core.contract import DT_RANGE
 from ..errors import TaskError
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, torque_command
+from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, adaptation_gate, torque_command
 from ..task_space import GRAVITY_PARAMETERS_PER_BODY, joint_gravity_regressor
 from .parallel_tracking import DT_MAX, PORT_F_D, PORT_F_MEAS
 
@@ -257,7 +257,9 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
         θ̂̇ = −(1/ν) G(x)ᵀ (ẋ − δ (Δx + k_I k_P⁻¹ ι)),   G(x) = J̄ᵀ G(q),
 
     z = (ι, θ̂), both by forward Euler. With θ̃ = θ − θ̂ (63) this is the law that cancels the
-    cross term of W′ (67) for γ = δ k k_I / k_P in Q (61) (the 'keen' γ of the paper)."""
+    cross term of W′ (67) for γ = δ k k_I / k_P in Q (61) (the 'keen' γ of the paper). θ̂ is
+    held (θ̂_next = θ̂) on a tick whose pivot ratio is below NEAR_SINGULAR_THRESHOLD or whose
+    torque exceeds an effort limit (``adaptation_gate``): G(x) ∝ 1/ratio there."""
     r = n_gravity_parameters(task)
     sig = Signature("parallel_pid_adaptive_gravity")
     c = _inputs(sig, task, M_TASK + r, _z_port(f"(iota (3, N s), theta_hat ({r}, per body m, "
@@ -274,8 +276,10 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     s = x_dot - delta * (c.x_d - tp.x + c.k_I / c.k_P * iota)
     theta_dot = -cs.mtimes(tp.transpose_inverse(tp.G).T, s) / nu
     tau_N = None if c.k_N is None else tp.null_damping(c.k_N, c.q_dot)
-    torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, g_hat_q, tau_N), PORT_TAU)
-    sig.output("z_next", cs.vertcat(iota + c.dt * delta_f, theta_hat + c.dt * theta_dot),
+    tau = _torque(tp, u_free, g_hat_q, tau_N)
+    torque_command(sig, task, c.q, c.q_dot, tau, PORT_TAU)
+    gate = adaptation_gate(task, tau, tp.pivot_ratio)  # held near a singularity, on saturation
+    sig.output("z_next", cs.vertcat(iota + c.dt * delta_f, theta_hat + gate * c.dt * theta_dot),
                Port("N s; kg, kg m", "(ι, θ̂)", "(48), (66), 002", "next state",
                     frame="iota: world; theta_hat: m c in each body's joint frame"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)

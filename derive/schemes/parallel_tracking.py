@@ -58,7 +58,7 @@ from hybridgen.runtime.core.contract import DT_RANGE
 
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, torque_command
+from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, adaptation_gate, torque_command
 from ..task_space import DERIVATIONS as TASK_SPACE_DERIVATIONS
 from ..task_space import (
     PARAMETERS_PER_BODY,
@@ -166,13 +166,15 @@ def _common(sig: Signature, task: Task, state_size: int) -> _Common:
                    task_space_model(sym, q_dot), sym)
 
 
-def _torque(sig: Signature, task: Task, c: _Common, u: cs.SX) -> None:
-    """τ = J_Aᵀ u, plus (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) for a redundant arm (input ``k_N``)."""
+def _torque(sig: Signature, task: Task, c: _Common, u: cs.SX) -> cs.SX:
+    """τ = J_Aᵀ u, plus (1 − J_Aᵀ J̄ᵀ)(g_q − k_N q̇) for a redundant arm (input ``k_N``);
+    declared as the torque command, and returned (the law's τ, gravity included)."""
     tau = cs.mtimes(c.ts.J_A.T, u)
     if c.ts.redundant:
         k_N = sig.input("k_N", 1, PORT_K_N)
         tau = tau + c.ts.null_space_torque(c.ts.g_q - k_N * c.q_dot)
     torque_command(sig, task, c.q, c.q_dot, tau, PORT_TAU)
+    return tau
 
 
 def build_parallel_inverse_dynamics(task: Task) -> Derived:
@@ -262,7 +264,9 @@ def build_parallel_passivity(task: Task) -> Derived:
 def build_parallel_passivity_adaptive(task: Task) -> Derived:
     """parallel_passivity_adaptive(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D,
     lambda_1, lambda_2, Gamma) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x,
-    delta_f, z_next, pi_hat_dot, pivot_ratio): (29) with (41)–(43), m = n; z = (∫Δf, π̂)."""
+    delta_f, z_next, pi_hat_dot, pivot_ratio): (29) with (41)–(43), m = n; z = (∫Δf, π̂).
+    pi_hat_dot is the law's rate; z_next holds π̂ on a tick whose pivot ratio is below
+    NEAR_SINGULAR_THRESHOLD or whose torque exceeds an effort limit (``adaptation_gate``)."""
     p = PARAMETERS_PER_BODY * task.robot.nv
     sig = Signature("parallel_passivity_adaptive")
     c = _common(sig, task, TASK_SIZE + p)
@@ -275,9 +279,11 @@ def build_parallel_passivity_adaptive(task: Task) -> Derived:
     pi_hat = c.z[TASK_SIZE:]
     u = cs.mtimes(Y, pi_hat) - ref.k_D * ref.e + c.f
     pi_hat_dot = -Cholesky(Gamma).solve(cs.mtimes(Y.T, ref.e))
-    _torque(sig, task, c, u)
-    z_dot = cs.vertcat(c.delta_f, pi_hat_dot)
-    _passivity_outputs(sig, c, u, ref, c.z + c.dt * z_dot, min_ratio(c.ts.pivot_ratio, pivot))
+    tau = _torque(sig, task, c, u)
+    pivot = min_ratio(c.ts.pivot_ratio, pivot)
+    # π̂ held near a singularity and on saturation (Y ∝ 1/ratio there; docs/safety.md)
+    z_dot = cs.vertcat(c.delta_f, adaptation_gate(task, tau, pivot) * pi_hat_dot)
+    _passivity_outputs(sig, c, u, ref, c.z + c.dt * z_dot, pivot)
     sig.output("pi_hat_dot", pi_hat_dot, Port("per parameter of pi, per s", "π̂̇",
                                               "π̂̇ = −Γ⁻¹ Yᵀ e, (41), 002",
                                               "adaptation rate of the parameter estimate",

@@ -1535,6 +1535,8 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_SINGULAR);
     if (clipped && status < CARTESIAN3_PEG_STATUS_SATURATED) status = CARTESIAN3_PEG_STATUS_SATURATED;
   }
   cartesian3_peg_cole_control_clip_safe(out);

@@ -10607,6 +10607,8 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_SINGULAR);
     if (clipped && status < HAND_PEN_STATUS_SATURATED) status = HAND_PEN_STATUS_SATURATED;
   }
   hand_pen_hand_control_clip_safe(out);

@@ -11884,6 +11884,8 @@ int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in,
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_SINGULAR);
     if (clipped && status < JACO_PLANE_STATUS_SATURATED) status = JACO_PLANE_STATUS_SATURATED;
   }
   jaco_plane_decoupled_control_clip_safe(out);

@@ -30098,6 +30098,8 @@ int panda_plane_decoupled_control_eval(const panda_plane_decoupled_control_in* i
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);
     if (clipped && status < PANDA_PLANE_STATUS_SATURATED) status = PANDA_PLANE_STATUS_SATURATED;
   }
   panda_plane_decoupled_control_clip_safe(out);
@@ -30358,6 +30360,8 @@ int panda_plane_tick_000_eval(const panda_plane_tick_000_in* in, panda_plane_tic
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_plane_tick_000_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);
     if (clipped && status < PANDA_PLANE_STATUS_SATURATED) status = PANDA_PLANE_STATUS_SATURATED;
   }
   panda_plane_tick_000_clip_safe(out);
@@ -30552,6 +30556,8 @@ int panda_plane_tick_000_real_eval(const panda_plane_tick_000_real_in* in, panda
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_plane_tick_000_real_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);
     if (clipped && status < PANDA_PLANE_STATUS_SATURATED) status = PANDA_PLANE_STATUS_SATURATED;
   }
   panda_plane_tick_000_real_clip_safe(out);
@@ -30740,6 +30746,8 @@ int panda_plane_tick_000_pd_eval(const panda_plane_tick_000_pd_in* in, panda_pla
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_plane_tick_000_pd_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);
     if (clipped && status < PANDA_PLANE_STATUS_SATURATED) status = PANDA_PLANE_STATUS_SATURATED;
   }
   panda_plane_tick_000_pd_clip_safe(out);

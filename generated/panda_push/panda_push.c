@@ -12943,6 +12943,8 @@ int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in*
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_SINGULAR);
     if (clipped && status < PANDA_PUSH_STATUS_SATURATED) status = PANDA_PUSH_STATUS_SATURATED;
   }
   panda_push_unknown_env_control_clip_safe(out);

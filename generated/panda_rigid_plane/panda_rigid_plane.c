@@ -12620,6 +12620,8 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);
     if (clipped && status < PANDA_RIGID_PLANE_STATUS_SATURATED) status = PANDA_RIGID_PLANE_STATUS_SATURATED;
   }
   panda_rigid_plane_force_control_clip_safe(out);

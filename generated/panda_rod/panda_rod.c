@@ -48231,6 +48231,8 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_STATUS_SATURATED) status = PANDA_ROD_STATUS_SATURATED;
   }
   panda_rod_decoupled_control_clip_safe(out);
@@ -48704,6 +48706,8 @@ int panda_rod_tick_000_eval(const panda_rod_tick_000_in* in, panda_rod_tick_000_
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_STATUS_SATURATED) status = PANDA_ROD_STATUS_SATURATED;
   }
   panda_rod_tick_000_clip_safe(out);
@@ -48858,6 +48862,8 @@ int panda_rod_tick_000_special_eval(const panda_rod_tick_000_special_in* in, pan
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_STATUS_SATURATED) status = PANDA_ROD_STATUS_SATURATED;
   }
   panda_rod_tick_000_special_clip_safe(out);
@@ -49053,6 +49059,8 @@ int panda_rod_tick_000_real_eval(const panda_rod_tick_000_real_in* in, panda_rod
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_tick_000_real_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_STATUS_SATURATED) status = PANDA_ROD_STATUS_SATURATED;
   }
   panda_rod_tick_000_real_clip_safe(out);
@@ -49242,6 +49250,8 @@ int panda_rod_tick_000_pd_eval(const panda_rod_tick_000_pd_in* in, panda_rod_tic
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_tick_000_pd_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_STATUS_SATURATED) status = PANDA_ROD_STATUS_SATURATED;
   }
   panda_rod_tick_000_pd_clip_safe(out);

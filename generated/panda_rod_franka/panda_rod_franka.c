@@ -16736,6 +16736,8 @@ int panda_rod_franka_decoupled_control_eval(const panda_rod_franka_decoupled_con
       if (v > limit[k] - out->g[k]) v = limit[k] - out->g[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_franka_decoupled_control_refuse(in, out, work, PANDA_ROD_FRANKA_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_FRANKA_STATUS_SATURATED) status = PANDA_ROD_FRANKA_STATUS_SATURATED;
   }
   panda_rod_franka_decoupled_control_clip_safe(out);
@@ -17077,6 +17079,8 @@ int panda_rod_franka_tick_000_pd_eval(const panda_rod_franka_tick_000_pd_in* in,
       if (v > limit[k] - out->g[k]) v = limit[k] - out->g[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_rod_franka_tick_000_pd_refuse(in, out, work, PANDA_ROD_FRANKA_STATUS_SINGULAR);
     if (clipped && status < PANDA_ROD_FRANKA_STATUS_SATURATED) status = PANDA_ROD_FRANKA_STATUS_SATURATED;
   }
   panda_rod_franka_tick_000_pd_clip_safe(out);

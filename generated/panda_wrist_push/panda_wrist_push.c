@@ -13283,6 +13283,8 @@ int panda_wrist_push_wrist_tick_eval(const panda_wrist_push_wrist_tick_in* in, p
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_wrist_push_wrist_tick_refuse(in, out, work, PANDA_WRIST_PUSH_STATUS_SINGULAR);
     if (clipped && status < PANDA_WRIST_PUSH_STATUS_SATURATED) status = PANDA_WRIST_PUSH_STATUS_SATURATED;
   }
   panda_wrist_push_wrist_tick_clip_safe(out);

@@ -7061,6 +7061,8 @@ int ur5_cone_groove_decoupled_control_eval(const ur5_cone_groove_decoupled_contr
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_cone_groove_decoupled_control_refuse(in, out, work, UR5_CONE_GROOVE_STATUS_SINGULAR);
     if (clipped && status < UR5_CONE_GROOVE_STATUS_SATURATED) status = UR5_CONE_GROOVE_STATUS_SATURATED;
   }
   ur5_cone_groove_decoupled_control_clip_safe(out);

@@ -13551,6 +13551,8 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_force_control_clip_safe(out);
@@ -13712,6 +13714,8 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_motion_control_clip_safe(out);

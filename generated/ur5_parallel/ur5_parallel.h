@@ -34,7 +34,7 @@
  *   ur5_parallel_gravity_regressor_eval      <= 368 bytes
  *   ur5_parallel_parallel_inverse_dynamics_eval <= 1312 bytes
  *   ur5_parallel_parallel_passivity_eval     <= 1264 bytes
- *   ur5_parallel_parallel_passivity_adaptive_eval <= 11616 bytes
+ *   ur5_parallel_parallel_passivity_adaptive_eval <= 11520 bytes
  *   ur5_parallel_parallel_pid_eval           <= 368 bytes
  *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 608 bytes
  *   ur5_parallel_parallel_output_feedback_eval <= 480 bytes
@@ -80,7 +80,7 @@
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
  *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
  *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR)
  */
 
 #include <stddef.h>
@@ -108,10 +108,10 @@ extern "C" {
 #define UR5_PARALLEL_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define UR5_PARALLEL_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_PARALLEL_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define UR5_PARALLEL_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
+#define UR5_PARALLEL_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input), or below 1e-06 with a torque command beyond its limits; outputs are zero */
 #define UR5_PARALLEL_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_PARALLEL_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
-#define UR5_PARALLEL_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
+#define UR5_PARALLEL_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care (a torque command beyond its limits there is refused: SINGULAR) */
 #define UR5_PARALLEL_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 #define UR5_PARALLEL_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
 #define UR5_PARALLEL_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
@@ -713,7 +713,7 @@ int ur5_parallel_parallel_passivity_eval_batch(long n, const ur5_parallel_parall
 size_t ur5_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_passivity_adaptive(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, Gamma) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio, pi_hat_dot) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11616 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11520 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -838,7 +838,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[12];
   casadi_int iw[1];
-  casadi_real w[542];
+  casadi_real w[520];
 } ur5_parallel_parallel_passivity_adaptive_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1086,7 +1086,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[65];
+  casadi_real w[68];
 } ur5_parallel_parallel_pid_adaptive_gravity_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -13456,6 +13456,8 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_STATUS_SATURATED) status = UR5_SPHERE_STATUS_SATURATED;
   }
   ur5_sphere_cole_control_clip_safe(out);
@@ -13609,6 +13611,8 @@ int ur5_sphere_tick_001_eval(const ur5_sphere_tick_001_in* in, ur5_sphere_tick_0
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_STATUS_SATURATED) status = UR5_SPHERE_STATUS_SATURATED;
   }
   ur5_sphere_tick_001_clip_safe(out);

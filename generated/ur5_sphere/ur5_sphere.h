@@ -33,7 +33,7 @@
  *   ur5_sphere_surface_coordinates_eval      <= 528 bytes
  *   ur5_sphere_surface_dynamics_eval         <= 1616 bytes
  *   ur5_sphere_cole_control_eval             <= 2000 bytes
- *   ur5_sphere_tick_001_eval                 <= 2016 bytes
+ *   ur5_sphere_tick_001_eval                 <= 2000 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPHERE_STATUS_* below. A refusal takes precedence over a
@@ -75,7 +75,7 @@
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
  *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
  *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR)
  */
 
 #include <stddef.h>
@@ -103,10 +103,10 @@ extern "C" {
 #define UR5_SPHERE_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define UR5_SPHERE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_SPHERE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define UR5_SPHERE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input); outputs are zero */
+#define UR5_SPHERE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input), or below 1e-06 with a torque command beyond its limits; outputs are zero */
 #define UR5_SPHERE_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_SPHERE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
-#define UR5_SPHERE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care */
+#define UR5_SPHERE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care (a torque command beyond its limits there is refused: SINGULAR) */
 #define UR5_SPHERE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 #define UR5_SPHERE_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
 #define UR5_SPHERE_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
@@ -570,7 +570,7 @@ int ur5_sphere_cole_control_eval_batch(long n, const ur5_sphere_cole_control_in*
 size_t ur5_sphere_cole_control_sizeof(int which);
 
 /* ==== ur5_sphere_tick_001(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, lambda_d_unilateral, X) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2016 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2000 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -12696,6 +12696,8 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_force_control_clip_safe(out);
@@ -12857,6 +12859,8 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_motion_control_clip_safe(out);

@@ -12,13 +12,14 @@ Status codes: 0 success; negative: refused, every output zero except ``tau_safe`
 positive: usable but degraded (the outputs are kept, finite, and a documented limit acted):
 +1 NOT_CONVERGED (a fixed-iteration solve did not reach its tolerance; the outputs are its last
 iterate), +2 NEAR_SINGULAR (the scale-aware pivot ratio is below NEAR_SINGULAR_THRESHOLD but
-not below SINGULAR_THRESHOLD: the outputs are the law's, ill-conditioned), +3 SATURATED (a
-torque command was clipped to its effort or rate limit; the law's value is in
-``<port>_unsaturated``), +4 OFF_MODEL (a residual of the measured state against the task's
-model is above its tolerance: the arm off its surface, the pen off its plane; the outputs are
-the law's at the measured state), +5 MARGIN_NOT_REACHED (a requested margin, e.g. the
-friction margin of a grasp, could not be met; the outputs are the law's best). A caller must
-treat any positive code as "usable with care" and log it.
+not below SINGULAR_THRESHOLD: the outputs are the law's, ill-conditioned; a torque command the
+wrapper would clip there is refused, SINGULAR), +3 SATURATED (a torque command was clipped to
+its effort or rate limit; the law's value is in ``<port>_unsaturated``), +4 OFF_MODEL (a
+residual of the measured state against the task's model is above its tolerance: the arm off its
+surface, the pen off its plane; the outputs are the law's at the measured state), +5
+MARGIN_NOT_REACHED (a requested margin, e.g. the friction margin of a grasp, could not be met;
+the outputs are the law's best). A caller must treat any positive code as "usable with care"
+and log it.
 
 Ordering when several apply (docs/safety.md): the first refusal in the check order decides (a
 refusal always takes precedence over a degraded code); among degraded codes the largest wins
@@ -68,9 +69,11 @@ issue's near-singular states give 3.3e-21 (UR5 at the wrist singularity + 1e-9 r
 3.2e-8 (Jaco), 2.1e-5 (Panda) (docs/safety.md)."""
 NEAR_SINGULAR_THRESHOLD = 1e-6
 """Below it (and not below SINGULAR_THRESHOLD) a function with a ``pivot`` output returns the
-degraded NEAR_SINGULAR, outputs kept: the torque amplification grows like 1/sqrt(ratio), so
-1e-6 marks a thousandfold amplification over a well-conditioned state; the committed
-scenarios stay above it (docs/safety.md gives each one's minimum)."""
+degraded NEAR_SINGULAR, outputs kept: the torque amplification grows like 1/sqrt(ratio) (like
+1/ratio for the laws that invert J twice: 001, 002's passivity laws, 003 on the UR5), so 1e-6
+marks a thousandfold (to millionfold) amplification over a well-conditioned state; a torque
+command the wrapper would clip below it is refused (SINGULAR); the committed scenarios stay
+above it (docs/safety.md gives each one's minimum)."""
 PIVOT_FLOOR = 1e-300
 """Pivots are clamped to this positive value inside the factorisations, so that the outputs
 stay finite while the guard decides."""
@@ -131,7 +134,9 @@ STATUSES: tuple[Status, ...] = (
                               "is 0: kept for kernels that can fail)"),
     Status(-5, "SINGULAR", f"the pivot ratio (smallest Cholesky pivot over the largest "
                            f"diagonal entry) is below {SINGULAR_THRESHOLD!r} (singular "
-                           "configuration or ill-conditioned input); outputs are zero"),
+                           "configuration or ill-conditioned input), or below "
+                           f"{NEAR_SINGULAR_THRESHOLD!r} with a torque command beyond its "
+                           "limits; outputs are zero"),
     Status(-6, "INVALID_INPUT", "an input fails its declared check (symmetric, positive, "
                                 "nonnegative, within its range, (semi-)definite, unit (cos, "
                                 "sin) pairs in q) or a precondition the kernel evaluates (a "
@@ -141,7 +146,8 @@ STATUSES: tuple[Status, ...] = (
                                "with care"),
     Status(2, "NEAR_SINGULAR", f"degraded: the pivot ratio is below "
                                f"{NEAR_SINGULAR_THRESHOLD!r} (near a singular configuration); "
-                               "outputs kept, ill-conditioned: use with care"),
+                               "outputs kept, ill-conditioned: use with care (a torque "
+                               "command beyond its limits there is refused: SINGULAR)"),
     Status(3, "SATURATED", "degraded: a torque command was clipped to its effort (or rate) "
                            "limit; outputs kept, the law's value in <port>_unsaturated"),
     Status(4, "OFF_MODEL", "degraded: a residual of the measured state against the task's model "
@@ -215,7 +221,9 @@ CHECKS: tuple[Check, ...] = (
     Check("saturate", "output", "SATURATED",
           "each entry within its effort limit (and, with a torque_rate_limit, within "
           "rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, "
-          "the outputs kept (degraded)"),
+          "the outputs kept (degraded), unless the pivot ratio is below "
+          f"{NEAR_SINGULAR_THRESHOLD!r}: a near-singular law beyond the limits is refused "
+          "(SINGULAR)"),
 )
 CHECK_BY_NAME = {c.name: c for c in CHECKS}
 PORT_CHECKS = {"input": ("symmetric", "positive", "nonnegative", "range", "psd", "spd",
