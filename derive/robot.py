@@ -40,7 +40,11 @@ import casadi as cs
 import numpy as np
 import pinocchio as pin
 
-from hybridgen.runtime.core.contract import DT_RANGE, NEAR_SINGULAR_THRESHOLD
+from hybridgen.runtime.core.contract import (
+    DT_RANGE,
+    NEAR_SINGULAR_THRESHOLD,
+    ROTATION_ERROR_MARGIN,
+)
 
 from .errors import TaskError
 from .linalg import Cholesky, min_ratio
@@ -390,6 +394,18 @@ def wrap_angles(x: cs.SX, angles: tuple[bool, ...]) -> cs.SX:
     -3.133)."""
     return cs.vertcat(*[cs.atan2(cs.sin(x[i]), cs.cos(x[i])) if angles[i] else x[i]
                         for i in range(x.numel())])
+
+
+def wrap_margin(x: cs.SX, angles: tuple[bool, ...]) -> cs.SX:
+    """1 where every entry of the wrapped ``x`` marked in ``angles`` lies within
+    pi - ROTATION_ERROR_MARGIN of 0, else 0 (a pivot term: SINGULAR). At pi the wrap turns an
+    error of pi - e into -(pi - e), so a reference half a turn away flips the command between
+    two ticks: ur5_figure8's cole_control, yaw error pi -+ 0.01, wrist torques 0.51 -> -0.49
+    N m (docs/safety.md). 1 where no entry is an angle."""
+    marked = [i for i, a in enumerate(angles) if a]
+    if not marked:
+        return cs.SX(1)
+    return cs.if_else(cs.mmax(cs.fabs(x[marked])) <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0)
 
 
 def torque_regressor(sym: SymbolicRobot, q_dot: cs.SX, q_ddot: cs.SX) -> cs.SX:

@@ -407,10 +407,12 @@ def test_yaw_measured_across_pi_is_no_two_pi_error(tasks, modules):
 
 # --- issue 13: the preconditions of the arm laws, checked in the generated code -----------------
 
-def _law_args(q: np.ndarray, q_dot: np.ndarray, r: int, k: int, space: str) -> dict:
-    """cole_control's inputs at (q, q_dot) with u_d = 0, lambda_d = 1 on every column, and the
-    gains of the closed-loop runs."""
-    return dict(q=q, q_dot=q_dot, u_d=np.zeros(r), u_dot_d=np.zeros(r), u_ddot_d=np.zeros(r),
+def _law_args(q: np.ndarray, q_dot: np.ndarray, r: int, k: int, space: str,
+              u_d: np.ndarray | None = None) -> dict:
+    """cole_control's inputs at (q, q_dot) with u_d (default 0), lambda_d = 1 on every column,
+    and the gains of the closed-loop runs."""
+    u_d = np.zeros(r) if u_d is None else u_d
+    return dict(q=q, q_dot=q_dot, u_d=u_d, u_dot_d=np.zeros(r), u_ddot_d=np.zeros(r),
                 lambda_d=np.ones(k), f_meas=np.zeros(6 if space == "pose" else 3),
                 z=np.zeros(k), k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
                 dt=np.array([1e-3]))
@@ -438,7 +440,9 @@ def test_arm_off_its_surface_is_off_model(name, tasks, modules):
     reference, the residual output equals |X - phi(u)| from Pinocchio and the task's phi (to
     1e-12 m), every one above the 1e-3 tolerance returns OFF_MODEL (+4) with the outputs kept
     (tau the law's), in cole_control and surface_coordinates; states on the surface stay below
-    1e-10 and are not OFF_MODEL. Before, cole_control returned status 0 at 0.36 m off."""
+    1e-10 and are not OFF_MODEL. Before, cole_control returned status 0 at 0.36 m off. u_d is
+    the task's domain point (u_d = 0 puts ur5_figure8's yaw reference 2.7 rad from the tool's,
+    within ROTATION_ERROR_MARGIN of pi at some of these states: SINGULAR)."""
     task, module = tasks[name], modules[name]
     fn, coords = module["cole_control"], module["surface_coordinates"]
     tolerance = next(p for p in fn.spec["outputs"] if p["name"] == "residual")["tolerance"]
@@ -449,7 +453,7 @@ def test_arm_off_its_surface_is_off_model(name, tasks, modules):
     residuals = []
     for _ in range(20):
         q = q_ref + 0.3 * rng.uniform(-1, 1, 6)
-        out = fn(**_law_args(q, np.zeros(6), r, k, "pose"))
+        out = fn(**_law_args(q, np.zeros(6), r, k, "pose", EXAMPLES[name][1]))
         expected = _pose_residual(task, q)
         assert out["residual"].item() == pytest.approx(expected, abs=1e-12)
         assert expected > tolerance and fn.last_status == 4
@@ -460,7 +464,7 @@ def test_arm_off_its_surface_is_off_model(name, tasks, modules):
     assert max(residuals) > 0.1  # states a tenth of a metre (or radian) off
     _, states = _states(task, np.random.default_rng(12), 5)
     for s in states:
-        out = fn(**_law_args(s.q, s.v, r, k, "pose"))
+        out = fn(**_law_args(s.q, s.v, r, k, "pose", EXAMPLES[name][1]))
         assert out["residual"].item() < 1e-10 and fn.last_status in (0, 3)
 
 

@@ -106,3 +106,33 @@ def test_no_law_beyond_the_limits_is_accepted_near_a_singularity(task, fn_name):
     limit = max(next(p for p in fn.spec["outputs"] if p["name"] == "tau")["limits"])
     worst = safety_probe.walk(task, fn_name, seeds=1)
     assert worst["band accepted"] <= limit and worst["band ok"] == 0.0, worst
+
+
+# (task, function, index of an angle parameter of u: a roll-pitch-yaw entry of phi)
+ANGLE_LAWS = [("ur5_figure8", "cole_control", 4), ("ur5_figure8", "tick_001", 4),
+              ("ur5_sphere", "cole_control", 0), ("hand_pen", "hand_control", 4)]
+
+
+@pytest.mark.parametrize(("task", "fn_name", "angle"), ANGLE_LAWS)
+def test_an_angle_error_near_pi_is_refused(task, fn_name, angle):
+    """001's e_r = u_d - u is wrapped to (-pi, pi] on the angle parameters, so an error of
+    pi - 0.05 and one of pi + 0.05 (read as -pi + 0.05) ask for opposite commands; within
+    ROTATION_ERROR_MARGIN (0.1 rad) of pi the call is refused (SINGULAR, tau_safe kept), at
+    pi - 0.2 it is accepted with e_r = pi - 0.2 (before 2026-12-15 both sides were accepted:
+    ur5_figure8's wrist torques 0.51 -> -0.49 N m for pi -+ 0.01)."""
+    fn = ts.function(task, fn_name)
+    margin = ts.MANIFESTS[task]["contract"]["tolerances"]["rotation_error_margin"]
+    base = ts.valid_inputs(fn)[0]
+    _, out = ts.c_batch(task, fn, [base])
+    u = _block(fn, out, "u")[0]
+    samples = []
+    for offset in (np.pi - 2 * margin, np.pi - margin / 2, np.pi + margin / 2):
+        u_d = np.array(base["u_d"], float)
+        u_d[angle] = u[angle] + offset
+        samples.append({**base, "u_d": u_d})
+    status, out = ts.c_batch(task, fn, samples)
+    assert status[0] >= 0 and status[1] == status[2] == ts.CODE["SINGULAR"], status
+    assert _block(fn, out, "e_r")[0, angle] == pytest.approx(np.pi - 2 * margin, abs=1e-9)
+    safe = _block(fn, out, "tau_safe")
+    assert np.isfinite(safe).all() and safe[1:].any()
+    assert not _block(fn, out, "tau")[1:].any()

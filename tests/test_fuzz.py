@@ -11,6 +11,8 @@ from pathlib import Path
 import fuzz
 import pytest
 
+from hybridgen.runtime.core.contract import STATUS_BY_LABEL
+
 ROOT = Path(__file__).resolve().parents[1]
 SLICE = ("panda_rod", "panda_push", "ur5_sphere", "hand_pen", "ur5_crank")
 ROWS = 400
@@ -25,13 +27,19 @@ def build_dir(tmp_path_factory):
 def test_fuzzed_functions_keep_the_contract(task, build_dir):
     """No sanitizer report, no accepted call with a non-finite output, every refused call's
     outputs zero, no status outside the contract; and the campaign is not vacuous: the valid
-    class is accepted, and every other class reaches refusals."""
+    class is accepted, but for SINGULAR on at most a tenth of a torque law's rows (a random
+    state near a singularity whose law exceeds the limits, or an angle reference within
+    ROTATION_ERROR_MARGIN of half a turn away: docs/safety.md; 30 of 400 on hand_control, 18 on
+    ur5_sphere's cole_control, 1 on ur5_crank's motion_control), and every other class reaches
+    refusals."""
     results = fuzz.campaign([task], ROWS, build_dir)
     failures = [f"{r.function} [{r.kind}]: {f}" for r in results for f in r.failures]
     assert not failures, "\n".join(failures)
+    singular = STATUS_BY_LABEL["SINGULAR"].code
     for r in results:
         if r.kind == "valid":
-            assert sum(c for s, c in r.statuses.items() if s >= 0) == r.calls, r
+            refused = {s: c for s, c in r.statuses.items() if s < 0}
+            assert set(refused) <= {singular} and sum(refused.values()) <= r.calls // 10, r
         if r.kind == "extreme":
             assert any(s < 0 for s in r.statuses), r
 

@@ -154,6 +154,10 @@ BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
     ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
+# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: u_d's angles or the
+# joint angles at 1e200 rad wrap to an arbitrary error e_r, within ROTATION_ERROR_MARGIN of pi
+# for some samples (001).
+WRAPPED_WHEN_SCALED = dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d"))
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
@@ -723,8 +727,10 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         if singular:
             assert_refused(status, out, "SINGULAR", fn, samples)
             continue
-        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned).all(), \
-            status
+        wrapped = ([CODE["SINGULAR"]] if port.name in WRAPPED_WHEN_SCALED.get(fn_name, ())
+                   else [])
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned
+                       + wrapped).all(), status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])

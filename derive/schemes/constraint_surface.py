@@ -46,6 +46,7 @@ from ..robot import (
     rpy_rate_matrix_inverse,
     torque_command,
     wrap_angles,
+    wrap_margin,
 )
 from ..surfaces import SPACES, SurfaceSpec, matrix_to_casadi, to_casadi
 
@@ -453,7 +454,8 @@ def build_cole_control(task: Task) -> Derived:
 
     Checks: residual = |X - phi(u)| above the tolerance -> OFF_MODEL (the law assumes the
     robot on its surface); lambda_d >= 0 on the unilateral columns of B (INVALID_INPUT);
-    |cos(pitch)| < EULER_PITCH_MARGIN -> SINGULAR (through pivot_ratio).
+    |cos(pitch)| < EULER_PITCH_MARGIN -> SINGULAR (through pivot_ratio), and so is an angle
+    entry of e_r within ROTATION_ERROR_MARGIN of pi (``wrap_margin``: the wrap flips it there).
     """
     spec = surface_spec(task)
     sig = Signature("cole_control")
@@ -486,7 +488,9 @@ def cole_outputs(sig: Signature, task: Task, spec: SurfaceSpec, li: LawInputs, p
     sig.output("z_next", z_next, PORT_Z_NEXT)
     sig.output("residual", surface_residual(spec, pose.X, phi),
                checked_residual(PORT_RESIDUAL, task))
-    sig.output("pivot_ratio", min_ratio(d.pivot, pivot_u, BtB.pivot_ratio), PORT_PIVOT_RATIO)
+    sig.output("pivot_ratio", min_ratio(d.pivot, pivot_u, BtB.pivot_ratio,
+                                        wrap_margin(e_r, spec.angle_parameters)),
+               PORT_PIVOT_RATIO)
     unilateral_condition(sig, spec, li.lambda_d)
 
 

@@ -58,6 +58,7 @@ from ..robot import (
     rpy_rate_matrix_inverse,
     torque_command,
     wrap_angles,
+    wrap_margin,
 )
 from ..spatial import skew
 from .constraint_surface import (
@@ -309,7 +310,9 @@ def build_hand_control(task: Task) -> Derived:
     sig.output("residual", surface_residual(spec, g.X_s, phi),
                checked_residual(PORT_RESIDUAL, task))
     sig.output("pivot_ratio", min_ratio(g.GGt.pivot_ratio, JJt.pivot_ratio, p_u,
-                                        BtB.pivot_ratio), PORT_PIVOT_RATIO)
+                                        BtB.pivot_ratio,
+                                        wrap_margin(e_r, spec.angle_parameters)),
+               PORT_PIVOT_RATIO)
     unilateral_condition(sig, spec, lambda_d)
     return sig.function()
 

@@ -9649,6 +9649,15 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=casadi_fmin(a123,a106);
   a065=casadi_fmin(a065,a123);
   a065=casadi_fmin(a065,a036);
+  a185=casadi_fabs(a185);
+  a183=casadi_fabs(a183);
+  a185=casadi_fmax(a185,a183);
+  a193=casadi_fabs(a193);
+  a185=casadi_fmax(a185,a193);
+  a193=3.0415926535897930e+00;
+  a185=(a185<=a193);
+  a185=(a185?a036:0);
+  a065=casadi_fmin(a065,a185);
   if (hg_res15) hg_res15[0]=a065;
   return 0;
 }

@@ -8619,6 +8619,15 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=9.1743119266055040e-01;
   a104=casadi_fmin(a104,a173);
   a104=casadi_fmin(a104,a172);
+  a210=casadi_fabs(a210);
+  a219=casadi_fabs(a219);
+  a210=casadi_fmax(a210,a219);
+  a226=casadi_fabs(a226);
+  a210=casadi_fmax(a210,a226);
+  a226=3.0415926535897930e+00;
+  a210=(a210<=a226);
+  a210=(a210?a172:0);
+  a104=casadi_fmin(a104,a210);
   if (hg_res10) hg_res10[0]=a104;
   return 0;
 }
@@ -12054,6 +12063,15 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a173=9.1743119266055040e-01;
   a104=casadi_fmin(a104,a173);
   a104=casadi_fmin(a104,a172);
+  a210=casadi_fabs(a210);
+  a219=casadi_fabs(a219);
+  a210=casadi_fmax(a210,a219);
+  a226=casadi_fabs(a226);
+  a210=casadi_fmax(a210,a226);
+  a226=3.0415926535897930e+00;
+  a210=(a210<=a226);
+  a210=(a210?a172:0);
+  a104=casadi_fmin(a104,a210);
   if (hg_res10) hg_res10[0]=a104;
   if (hg_res11) hg_res11[0]=a068;
   if (hg_res11) hg_res11[1]=a092;

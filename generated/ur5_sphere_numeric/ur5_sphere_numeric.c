@@ -8841,6 +8841,15 @@ static int casadi_f3(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a003=(a003/a198);
   a133=casadi_fmin(a133,a003);
   a116=casadi_fmin(a116,a133);
+  a202=casadi_fabs(a202);
+  a216=casadi_fabs(a216);
+  a202=casadi_fmax(a202,a216);
+  a223=casadi_fabs(a223);
+  a202=casadi_fmax(a202,a223);
+  a223=3.0415926535897930e+00;
+  a202=(a202<=a223);
+  a202=(a202?a142:0);
+  a116=casadi_fmin(a116,a202);
   if (hg_res10) hg_res10[0]=a116;
   return 0;
 }

@@ -106,7 +106,9 @@ ROTATION_ERROR_MARGIN = 0.1
 """Smallest pi - |log(R_d R^T)| accepted (rad) where a law forms the rotation vector of an
 orientation error (``tick_000_pd``): log3 jumps by 2 pi across a rotation angle of pi and
 divides by sin(angle) near it, so an error within 0.1 rad (5.7 deg) of pi is refused (SINGULAR)
-before a wrapped angle turns the command around."""
+before a wrapped angle turns the command around. The same margin bounds the wrapped angle
+entries of 001's e_r = u_d - u (``cole_control``, ``tick_001``, ``hand_control``), which flip
+sign across pi."""
 TINY_INPUT = 1e-100
 """Input entries with |x| < TINY_INPUT are read as 0 (flushed in a copy in the workspace): a
 subnormal input slowed a tick 7x (1.9 -> 14 us, issue 13), and no SI quantity of a robot is
