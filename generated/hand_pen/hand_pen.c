@@ -9649,6 +9649,15 @@ static int casadi_f2(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a123=casadi_fmin(a123,a106);
   a065=casadi_fmin(a065,a123);
   a065=casadi_fmin(a065,a036);
+  a185=casadi_fabs(a185);
+  a183=casadi_fabs(a183);
+  a185=casadi_fmax(a185,a183);
+  a193=casadi_fabs(a193);
+  a185=casadi_fmax(a185,a193);
+  a193=3.0415926535897930e+00;
+  a185=(a185<=a193);
+  a185=(a185?a036:0);
+  a065=casadi_fmin(a065,a185);
   if (hg_res15) hg_res15[0]=a065;
   return 0;
 }
@@ -10607,6 +10616,8 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_SINGULAR);
     if (clipped && status < HAND_PEN_STATUS_SATURATED) status = HAND_PEN_STATUS_SATURATED;
   }
   hand_pen_hand_control_clip_safe(out);

@@ -8991,6 +8991,15 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067/a198);
   a155=casadi_fmin(a155,a067);
   a116=casadi_fmin(a116,a155);
+  a201=casadi_fabs(a201);
+  a210=casadi_fabs(a210);
+  a201=casadi_fmax(a201,a210);
+  a217=casadi_fabs(a217);
+  a201=casadi_fmax(a201,a217);
+  a217=3.0415926535897930e+00;
+  a201=(a201<=a217);
+  a201=(a201?a142:0);
+  a116=casadi_fmin(a116,a201);
   if (hg_res10) hg_res10[0]=a116;
   a116=0.;
   a116=(a116<=a200);
@@ -12468,6 +12477,15 @@ static int casadi_f6(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a067=(a067/a199);
   a156=casadi_fmin(a156,a067);
   a117=casadi_fmin(a117,a156);
+  a202=casadi_fabs(a202);
+  a211=casadi_fabs(a211);
+  a202=casadi_fmax(a202,a211);
+  a220=casadi_fabs(a220);
+  a202=casadi_fmax(a202,a220);
+  a220=3.0415926535897930e+00;
+  a202=(a202<=a220);
+  a202=(a202?a143:0);
+  a117=casadi_fmin(a117,a202);
   if (hg_res10) hg_res10[0]=a117;
   a117=0.;
   a117=(a117<=a201);
@@ -13456,6 +13474,8 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_STATUS_SATURATED) status = UR5_SPHERE_STATUS_SATURATED;
   }
   ur5_sphere_cole_control_clip_safe(out);
@@ -13609,6 +13629,8 @@ int ur5_sphere_tick_001_eval(const ur5_sphere_tick_001_in* in, ur5_sphere_tick_0
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_STATUS_SATURATED) status = UR5_SPHERE_STATUS_SATURATED;
   }
   ur5_sphere_tick_001_clip_safe(out);
