@@ -14104,6 +14104,15 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a218=(a218/a287);
   a177=casadi_fmin(a177,a218);
   a165=casadi_fmin(a165,a177);
+  a291=casadi_fabs(a291);
+  a300=casadi_fabs(a300);
+  a291=casadi_fmax(a291,a300);
+  a307=casadi_fabs(a307);
+  a291=casadi_fmax(a291,a307);
+  a307=3.0415926535897930e+00;
+  a291=(a291<=a307);
+  a291=(a291?a225:0);
+  a165=casadi_fmin(a165,a291);
   if (hg_res10) hg_res10[0]=a165;
   a165=0.;
   a165=(a165<=a052);
@@ -15299,6 +15308,8 @@ int jaco_sphere_cole_control_eval(const jaco_sphere_cole_control_in* in, jaco_sp
       if (v > limit[k]) v = limit[k];
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
+    /* near-singular and beyond the limits: the clip of an amplified law is no command */
+    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return jaco_sphere_cole_control_refuse(in, out, work, JACO_SPHERE_STATUS_SINGULAR);
     if (clipped && status < JACO_SPHERE_STATUS_SATURATED) status = JACO_SPHERE_STATUS_SATURATED;
   }
   jaco_sphere_cole_control_clip_safe(out);
