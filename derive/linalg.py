@@ -45,17 +45,19 @@ class Cholesky:
         for k in range(1, n):
             scale = cs.fmax(scale, cs.fabs(A[k, k]))
         scale = cs.fmax(scale, PIVOT_FLOOR)
-        ratios = []
+        pivots = []
         for k in range(n):
             d = A[k, k] - sum((L[k, j] ** 2 for j in range(k)), cs.SX(0))
-            ratios.append(d / scale)
+            pivots.append(d)
             lkk = cs.sqrt(cs.fmax(d, PIVOT_FLOOR))
             L[k, k] = lkk
             for i in range(k + 1, n):
                 s = A[i, k] - sum((L[i, j] * L[k, j] for j in range(k)), cs.SX(0))
                 L[i, k] = s / lkk
         self.L = L
-        self.pivot_ratio = ratios[0] if n == 1 else cs.mmin(cs.vertcat(*ratios))
+        # min_k (d_k / scale) as (min_k d_k) / scale: one division; the same value, since
+        # rounded division by a positive scale is monotone in the numerator
+        self.pivot_ratio = (pivots[0] if n == 1 else cs.mmin(cs.vertcat(*pivots))) / scale
 
     def solve_lower(self, B: cs.SX) -> cs.SX:
         """L^-1 B by forward substitution."""
@@ -188,13 +190,24 @@ class HouseholderQR:
         return X
 
 
-def orthogonality(X: cs.SX, Y: cs.SX, tolerance: float) -> cs.SX:
+def orthogonality(X: cs.SX, Y: cs.SX, tolerance: float, unit_y: bool = False) -> cs.SX:
     """tolerance - max_ij |X_i^T Y_j| / (|X_i| |Y_j|): > 0 iff every column of X pairs to
     zero with every column of Y within ``tolerance`` (the cosine of each pair; N^T T = 0 of
     000 (3), S1^T T2 = 0 of 004 Sec. 5). Invariant under a scaling of any column; a zero
-    column pairs to 0 (its rank is the pivots' to judge)."""
+    column pairs to 0 (its rank is the pivots' to judge).
+
+    ``unit_y``: Y's columns have unit norm by construction (``householder_complement``'s
+    orthonormal basis, to rounding), so |Y_j| = 1 is not recomputed and each column of X is
+    divided once, after the maximum over j: tolerance - max_i (max_j |X_i^T Y_j|) / |X_i|
+    (tick_000, panda_rod: 170 -> 104 SX operations)."""
     worst = cs.SX(0)
     for i in range(X.shape[1]):
+        if unit_y:
+            row = cs.SX(0)
+            for j in range(Y.shape[1]):
+                row = cs.fmax(row, cs.fabs(cs.dot(X[:, i], Y[:, j])))
+            worst = cs.fmax(worst, row / cs.fmax(cs.norm_2(X[:, i]), PIVOT_FLOOR))
+            continue
         for j in range(Y.shape[1]):
             norms = cs.fmax(cs.norm_2(X[:, i]) * cs.norm_2(Y[:, j]), PIVOT_FLOOR)
             worst = cs.fmax(worst, cs.fabs(cs.dot(X[:, i], Y[:, j])) / norms)

@@ -51,7 +51,7 @@ from .spatial import (
     Inertia,
     Motion,
     Placement,
-    motion_cross_force,
+    cross,
     motion_cross_motion,
     rotation_about_axis,
     sx,
@@ -112,9 +112,11 @@ class SymbolicRobot:
         self.liMi: list[Placement] = [Placement(cs.SX.eye(3), ZERO3)]
         self.oMi: list[Placement] = [self.liMi[0]]
         self.inertia: list[Inertia] = [Inertia(sx(0.0), ZERO3, cs.SX.zeros(3, 3))]
+        self.jointPlacement: list[Placement] = [self.liMi[0]]
         for i, joint in enumerate(robot.joints, start=1):
             self.S.append(_joint_subspace(joint))
-            placement = Placement.from_se3(model.jointPlacements[i]) * _joint_transform(joint, q)
+            self.jointPlacement.append(Placement.from_se3(model.jointPlacements[i]))
+            placement = self.jointPlacement[i] * _joint_transform(joint, q)
             self.liMi.append(placement)
             self.oMi.append(self.oMi[self.parents[i]] * placement)
             self.inertia.append(Inertia.from_pinocchio(model.inertias[i]))
@@ -122,6 +124,7 @@ class SymbolicRobot:
         self.frame_joint = int(frame.parentJoint)
         self.iMf = Placement.from_se3(frame.placement)
         self.armature = np.asarray(model.armature, dtype=float)
+        self._composite: list[Inertia] | None = None
 
     @property
     def n(self) -> int:
@@ -191,6 +194,15 @@ class SymbolicRobot:
             J[3:6, self._vidx(j)] = w
         return J
 
+    def frame_twist(self, v: list[Motion], frame_id: int | None = None) -> cs.SX:
+        """J q_dot (6), LOCAL_WORLD_ALIGNED, from the body velocities ``v`` of ``velocities``:
+        the frame's velocity in its own axes, rotated into the world's (the terms
+        ``frame_jdot_qd`` forms too; about 30 operations instead of the 6 x nv product)."""
+        joint, iMf = self._frame(frame_id)
+        vf = iMf.inv_act_motion(v[joint])
+        R = self.frame_placement(frame_id).R
+        return cs.vertcat(cs.mtimes(R, vf[0]), cs.mtimes(R, vf[1]))
+
     def frame_jdot_qd(self, q_dot: cs.SX, v: list[Motion] | None = None,
                       frame_id: int | None = None) -> cs.SX:
         """J'q_dot (6): d/dt(J) q_dot in LOCAL_WORLD_ALIGNED, i.e. the frame origin's classical
@@ -225,10 +237,7 @@ class SymbolicRobot:
         a = self.accelerations(v, q_dot, q_ddot, a0)
         f: list[Force] = [(ZERO3, ZERO3)]
         for i in range(1, self.n + 1):
-            Ii = inertias[i]
-            fi = Ii.times(a[i])
-            fi = _add(fi, motion_cross_force(v[i], Ii.times(v[i])))
-            f.append(fi)
+            f.append(inertias[i].newton_euler(v[i], a[i]))
         tau = cs.SX.zeros(self.n, 1)
         for i in range(self.n, 0, -1):
             k = self._vidx(i)
@@ -240,9 +249,74 @@ class SymbolicRobot:
                 f[p] = _add(f[p], self.liMi[i].act_force(f[i]))
         return tau
 
+    def composite_inertias(self) -> list[Inertia]:
+        """Ic_i: the spatial inertia of the subtree rooted at body i, in joint frame i
+        (Featherstone Table 6.2: Ic_p += pXi* Ic_i iXp), index 0 unused. Built once per
+        object, so that ``crba`` and ``gravity`` share one graph; of the two forms of the
+        transform to the parent (``_inertia_to_parent``), the one with fewer SX
+        instructions for this robot (a deterministic choice: every function of a task gets
+        the same graph)."""
+        if self._composite is None:
+            candidates = []
+            for split in (True, False):
+                Ic = list(self.inertia)
+                for i in range(self.n, 0, -1):
+                    p = self.parents[i]
+                    if p > 0:
+                        Ic[p] = Ic[p] + (self._inertia_to_parent(Ic[i], i) if split
+                                         else Ic[i].transformed(self.liMi[i]))
+                entries = cs.vertcat(*[cs.vertcat(I.m, I.h, cs.vec(I.I)) for I in Ic[1:]])
+                ops = cs.Function("Ic", [self.q], [entries], {"cse": True}).n_instructions()
+                candidates.append((ops, not split, Ic))
+            self._composite = min(candidates, key=lambda c: c[:2])[2]
+        return self._composite
+
+    def _inertia_to_parent(self, inertia: Inertia, i: int) -> Inertia:
+        """``inertia`` (in joint frame i) in the parent's frame: ``Inertia.transformed`` by
+        liMi = (joint placement) (joint motion M_J(q_i)), the joint's rotation about a
+        coordinate axis written out (``Inertia.rotated``: about 30 operations instead of a
+        general R I R^T), then the constant placement. ``composite_inertias`` keeps this
+        form or ``transformed(liMi)`` in one step, whichever graph is smaller for the robot
+        (CRBA SX operations, split / one step: panda 458 / 492, ur5 277 / 247, jaco 702 /
+        758, 549, 260 and 810 before either)."""
+        joint = self.robot.joints[i - 1]
+        axis = np.asarray(joint.axis, dtype=float)
+        k = int(np.argmax(np.abs(axis)))
+        if (joint.kind != "prismatic" and np.count_nonzero(axis) == 1
+                and abs(abs(axis[k]) - 1.0) == 0.0):
+            R = _joint_transform(joint, self.q).R  # c on the diagonal, s below it in (i, j)
+            j = (k + 2) % 3
+            moved = inertia.rotated(k, R[(k + 1) % 3, (k + 1) % 3], R[j, (k + 1) % 3])
+        else:
+            moved = inertia.transformed(_joint_transform(joint, self.q))
+        return moved.transformed(self.jointPlacement[i])
+
+    def gravity(self) -> cs.SX:
+        """g(q) (nv) from the composite inertias: the subtree of joint i carries the uniform
+        acceleration a_g,i = (R_0i^T (-g), 0) in frame i, so g_i = S_i^T Ic_i a_g,i =
+        S_i^T (m_i a, h_i x a) with a = R_0i^T (-g) (RNEA at q_dot = q_ddot = 0 with the base
+        accelerated by -g, summed over the subtree in one step). Equals
+        ``rnea(0, None, gravity=True)``; a few operations per joint once ``crba`` has
+        formed Ic."""
+        g = np.asarray(self.robot.model.gravity.linear, dtype=float).reshape(3, 1)
+        Ic = self.composite_inertias()
+        tau = cs.SX.zeros(self.n, 1)
+        for i in range(1, self.n + 1):
+            a = cs.mtimes(self.oMi[i].R.T, sx(-g))
+            tau[self._vidx(i)] = _dot(self.S[i], (Ic[i].m * a, cross(Ic[i].h, a)))
+        return tau
+
+    def nonlinear_effects(self, q_dot: cs.SX, v: list[Motion] | None = None) -> cs.SX:
+        """h (nv) = C q_dot + g: the RNEA without gravity plus ``gravity``, for a function that
+        also forms M (``crba``) and J'q_dot: the RNEA's accelerations at a_0 = 0 are then
+        ``frame_jdot_qd``'s (one graph) and g reuses CRBA's composite inertias (panda:
+        2009 -> 1796 SX operations for ``dynamics``; folding -g into a_0 instead costs a
+        second acceleration pass and, for g alone, a second RNEA)."""
+        return self.rnea(q_dot, None, gravity=False, v=v) + self.gravity()
+
     def crba(self) -> cs.SX:
         """M (nv x nv), symmetric positive definite (CRBA; composite inertias in joint frames)."""
-        Ic = list(self.inertia)
+        Ic = self.composite_inertias()
         M = cs.SX.zeros(self.n, self.n)
         for i in range(self.n, 0, -1):
             F = Ic[i].times(self.S[i])
@@ -255,9 +329,6 @@ class SymbolicRobot:
                 kj = self._vidx(j)
                 M[ki, kj] = _dot(self.S[j], F)
                 M[kj, ki] = M[ki, kj]
-            p = self.parents[i]
-            if p > 0:
-                Ic[p] = Ic[p] + Ic[i].transformed(self.liMi[i])
         return M
 
     def tangent_map(self) -> cs.SX:
@@ -323,7 +394,7 @@ def operational_space(sym: SymbolicRobot, q_dot: cs.SX) -> OperationalSpace:
     Cholesky solves (no explicit inverse of M)."""
     v = sym.velocities(q_dot)
     M = sym.crba()
-    h = sym.rnea(q_dot, None, gravity=True, v=v)
+    h = sym.nonlinear_effects(q_dot, v)
     J = sym.frame_jacobian()
     J_dot_q_dot = sym.frame_jdot_qd(q_dot, v=v)
     M_chol = Cholesky(M)
@@ -507,8 +578,10 @@ PORT_G_ADDED = Port("N m|N", "g(q)", "τ + g(q) = the total joint torque",
 
 
 def gravity_torque(robot: Robot, q: cs.SX) -> cs.SX:
-    """g(q) (nv) = h(q, 0), the generalized gravity torque (pinocchio.computeGeneralizedGravity)."""
-    return SymbolicRobot(robot, q).rnea(cs.SX.zeros(robot.nv), None, gravity=True)
+    """g(q) (nv) = h(q, 0), the generalized gravity torque (pinocchio.computeGeneralizedGravity),
+    from the composite inertias (``SymbolicRobot.gravity``: shared with the CRBA of a function
+    that forms M, and cheaper than an RNEA even alone, panda 111 against 214 SX operations)."""
+    return SymbolicRobot(robot, q).gravity()
 
 
 def safe_torque(robot: Robot, q: cs.SX, q_dot: cs.SX, damping: tuple[float, ...],
@@ -575,8 +648,8 @@ def build_dynamics(robot: Robot) -> Derived:
     sym = SymbolicRobot(robot, q)
     v = sym.velocities(q_dot)
     sig.output("M", sym.crba(), PORT_M)
-    sig.output("h", sym.rnea(q_dot, None, gravity=True, v=v), PORT_H)
-    sig.output("g", sym.rnea(cs.SX.zeros(robot.nv), None, gravity=True), PORT_G)
+    sig.output("h", sym.nonlinear_effects(q_dot, v), PORT_H)
+    sig.output("g", sym.gravity(), PORT_G)
     sig.output("oMf", sym.frame_placement().homogeneous(), PORT_OMF)
     sig.output("J", sym.frame_jacobian(), PORT_J)
     sig.output("J_dot_q_dot", sym.frame_jdot_qd(q_dot, v=v), PORT_J_DOT_Q_DOT)

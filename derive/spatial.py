@@ -187,16 +187,61 @@ class Inertia:
         v, w = m
         return self.m * v - cross(self.h, w), cross(self.h, v) + cs.mtimes(self.I, w)
 
+    def newton_euler(self, v: Motion, a: Motion) -> Force:
+        """I a + v x* (I v) (the RNEA's body force, Featherstone (5.9)) in the classical
+        Newton-Euler form: with a_c = a_lin + w x v_lin (the origin's classical acceleration),
+        (m a_c - h x alpha - w x (h x w), h x a_c + I alpha + w x (I w)), by the Jacobi
+        identity; v_lin x (m v_lin) = 0 is not formed (18 operations fewer per body)."""
+        (v_lin, w), (a_lin, alpha) = v, a
+        a_c = a_lin + cross(w, v_lin)
+        lin = self.m * a_c - cross(self.h, alpha) - cross(w, cross(self.h, w))
+        ang = (cross(self.h, a_c) + cs.mtimes(self.I, alpha)
+               + cross(w, cs.mtimes(self.I, w)))
+        return lin, ang
+
     def transformed(self, aMb: Placement) -> Inertia:
         """The same body's inertia in a-coordinates, given it in b-coordinates.
 
         m' = m, h' = R h + m p, I' = R I R^T - ([Rh]x [p]x + [p]x [Rh]x) - m [p]x^2; the last two
-        terms are the parallel-axis shift written without 1/m.
-        """
+        terms are the parallel-axis shift written without 1/m. I' is symmetric: its upper
+        triangle is formed (R I R^T as rows of R times columns of I R^T; [p]x [Rh]x is the
+        transpose of [Rh]x [p]x, both skew) and mirrored."""
         R, p = aMb.R, aMb.p
         Rh = cs.mtimes(R, self.h)
-        P = skew(p)
-        H = skew(Rh)
-        I = cs.mtimes(cs.mtimes(R, self.I), R.T) - (cs.mtimes(H, P) + cs.mtimes(P, H))
-        I = I - self.m * cs.mtimes(P, P)
-        return Inertia(self.m, Rh + self.m * p, I)
+        HP = cs.mtimes(skew(Rh), skew(p))
+        PP = cs.mtimes(skew(p), skew(p))
+        Y = cs.mtimes(self.I, R.T)
+        return Inertia(self.m, Rh + self.m * p, _symmetric(
+            lambda i, j: cs.dot(R[i, :].T, Y[:, j]) - (HP[i, j] + HP[j, i]) - self.m * PP[i, j]))
+
+    def rotated(self, axis: int, c: cs.SX, s: cs.SX) -> Inertia:
+        """``transformed`` by a rotation about coordinate axis ``axis`` (0, 1, 2) with cosine c
+        and sine s (``rotation_about_axis``: R = c, -s; s, c in the plane (i, j) =
+        (axis + 1, axis + 2) mod 3), written out: I'_ii = c^2 I_ii + s^2 I_jj - 2cs I_ij,
+        I'_jj = s^2 I_ii + c^2 I_jj + 2cs I_ij, I'_ij = cs (I_ii - I_jj) + (c^2 - s^2) I_ij,
+        I'_ik = c I_ik - s I_jk, I'_jk = s I_ik + c I_jk, I'_kk = I_kk; h' likewise (no
+        identity c^2 + s^2 = 1 is used: a continuous joint's (c, s) is taken as given)."""
+        k, i, j = axis, (axis + 1) % 3, (axis + 2) % 3
+        I, h = self.I, self.h
+        cc, ss, cs2 = c * c, s * s, 2 * (c * s)
+        t = cs2 * I[i, j]
+        entries = {(i, i): cc * I[i, i] + ss * I[j, j] - t,
+                   (j, j): ss * I[i, i] + cc * I[j, j] + t,
+                   (i, j): (c * s) * (I[i, i] - I[j, j]) + (cc - ss) * I[i, j],
+                   (i, k): c * I[i, k] - s * I[j, k],
+                   (j, k): s * I[i, k] + c * I[j, k],
+                   (k, k): I[k, k]}
+        h2 = cs.SX.zeros(3, 1)
+        h2[i], h2[j], h2[k] = c * h[i] - s * h[j], s * h[i] + c * h[j], h[k]
+        return Inertia(self.m, h2, _symmetric(
+            lambda a, b: entries[(a, b)] if (a, b) in entries else entries[(b, a)]))
+
+
+def _symmetric(entry: Any) -> cs.SX:
+    """The symmetric 3x3 matrix whose (a, b) entry, a <= b, is ``entry(a, b)``."""
+    M = cs.SX.zeros(3, 3)
+    for a in range(3):
+        for b in range(a, 3):
+            M[a, b] = entry(a, b)
+            M[b, a] = M[a, b]
+    return M

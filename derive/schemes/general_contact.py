@@ -55,6 +55,7 @@ from ..robot import (
     operational_space,
     torque_command,
 )
+from ..spatial import Motion
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -137,11 +138,22 @@ PORT_ORTHOGONALITY = Port("1", "", "ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j|
                           checks=("condition",))
 
 
-def orthogonality_condition(N: cs.SX, T: cs.SX) -> cs.SX:
+def orthogonality_condition(N: cs.SX, T: cs.SX, unit: str | None = None) -> cs.SX:
     """The ``condition`` output of a function that takes N and T: > 0 iff N^T T = 0 within
     ORTHOGONALITY_TOLERANCE, column pair by column pair (000 (3): every projection of Sec. 4
-    and the decoupling (24), (25) rest on it)."""
-    return orthogonality(N, T, ORTHOGONALITY_TOLERANCE)
+    and the decoupling (24), (25) rest on it). ``unit`` ("N" or "T"): that matrix is the
+    Householder complement of the other (orthonormal columns by construction,
+    ``contact_normals``), so its column norms are not recomputed (``linalg.orthogonality``)."""
+    if unit == "N":
+        return orthogonality(T, N, ORTHOGONALITY_TOLERANCE, unit_y=True)
+    return orthogonality(N, T, ORTHOGONALITY_TOLERANCE, unit_y=unit == "T")
+
+
+def contact_orthogonality(task: Task, c: ContactTerms) -> cs.SX:
+    """``orthogonality_condition`` of a contact stage's own N and T: the one that
+    ``contact_normals`` formed as the other's Householder complement (T, or N for a contact
+    given by its tangents) has unit columns."""
+    return orthogonality_condition(c.N, c.T, "N" if _contact(task).kind == "tangents" else "T")
 
 
 # --- derived functions ------------------------------------------------------------------------
@@ -231,7 +243,7 @@ def build_contact(task: Task) -> Derived:
     """
     sig = Signature("contact")
     q, q_dot, v_e = contact_inputs(sig, task)
-    c = contact_stage(task, SymbolicRobot(task.robot, q), q, q_dot, v_e)
+    c = contact_stage(task, SymbolicRobot(task.robot, q), q_dot, v_e)
     sig.output("N", c.N, PORT_N)
     sig.output("T", c.T, PORT_T)
     sig.output("T_dot_beta", c.T_dot_beta, PORT_T_DOT_BETA)
@@ -258,17 +270,35 @@ def contact_inputs(sig: Signature, task: Task) -> tuple[cs.SX, cs.SX, cs.SX]:
     return q, q_dot, sig.input("v_e", 6, PORT_V_E)
 
 
-def contact_stage(task: Task, sym: SymbolicRobot, q: cs.SX, q_dot: cs.SX, v_e: cs.SX
-                  ) -> ContactTerms:
-    """``build_contact``'s terms on the robot model ``sym`` (evaluated at the symbol q)."""
+def contact_stage(task: Task, sym: SymbolicRobot, q_dot: cs.SX, v_e: cs.SX,
+                  v: list[Motion] | None = None) -> ContactTerms:
+    """``build_contact``'s terms on the robot model ``sym`` (evaluated at the symbol q);
+    ``v``: the body velocities (``SymbolicRobot.velocities``) where the function forms them
+    anyway (a tick's RNEA), so that J q_dot is ``frame_twist`` of them."""
     oMf = sym.frame_placement()
-    N, T = contact_normals(_contact(task), oMf.R, oMf.p)
-    theta = cs.mtimes(sym.frame_jacobian(), q_dot) - v_e
-    qdot = cs.mtimes(sym.tangent_map(), q_dot)
-    Ndot = cs.reshape(cs.jtimes(cs.vec(N), q, qdot), N.shape)
+    spec = _contact(task)
+    N, T = contact_normals(spec, oMf.R, oMf.p)
+    twist = cs.mtimes(sym.frame_jacobian(), q_dot) if v is None else sym.frame_twist(v)
+    theta = twist - v_e
+    Ndot = normals_rate(spec, oMf.R, oMf.p, twist)
     gram = Cholesky(cs.mtimes(N.T, N))
     return ContactTerms(N, T, -cs.mtimes(N, gram.solve(cs.mtimes(Ndot.T, theta))), theta,
                         gram.pivot_ratio)
+
+
+def normals_rate(spec: ContactSpec, R: cs.SX, o: cs.SX, twist: cs.SX) -> cs.SX:
+    """Ndot (6 x r) = d/dt N(R, o) along the frame's motion, R_dot = [w]x R and o_dot = v for
+    the frame twist [v; w] = J q_dot (LWA): forward differentiation (``jtimes``) through
+    ``contact_normals`` on placeholder R, o only, then R, o substituted, so that the
+    derivative does not run through the kinematic chain again (the same Ndot as
+    ``jtimes(N, q, q_dot)``; panda_rod: tick_000 5 107 -> 4 900 SX operations, contact
+    814 -> 607)."""
+    R_s, o_s = cs.SX.sym("R", 3, 3), cs.SX.sym("o", 3)
+    N_s = contact_normals(spec, R_s, o_s)[0]
+    pose = cs.vertcat(cs.vec(R_s), o_s)
+    rate = cs.vertcat(cs.vec(cs.mtimes(cs.skew(twist[3:6]), R_s)), twist[0:3])
+    Ndot = cs.substitute(cs.jtimes(cs.vec(N_s), pose, rate), pose, cs.vertcat(cs.vec(R), o))
+    return cs.reshape(Ndot, N_s.shape)
 
 
 def build_contact_dynamics(task: Task) -> Derived:
@@ -494,13 +524,18 @@ def force_filter(N: cs.SX, L0o: cs.SX, f_meas: cs.SX) -> tuple[cs.SX, cs.SX]:
     pivot_ratio: of W and N^T W^-1 N (a nonzero singular Lambda_0o stays SINGULAR).
     "Exactly 0" is sum |Lambda_0o_ij| == 0 (a sum of non-negative numbers is 0 only if each
     is; 35 additions instead of 35 fmax), and W = Lambda_0o + [empty] 1: the same values as a
-    select per entry, with 6 additions on the diagonal instead of 36 selects."""
-    empty = cs.sum1(cs.fabs(cs.vec(L0o))) == 0
+    select per entry, with 6 additions on the diagonal instead of 36 selects. The sum runs over
+    the lower triangle, the only part the Cholesky factorisation reads (the wrapper refuses an
+    asymmetric Lambda_0o first). With W = L L^T and Y = L^-1 N: N^T W^-1 N = Y^T Y and
+    N^T W^-1 f_meas = Y^T (L^-1 f_meas), forward substitutions only (panda_rod tick_000:
+    4 900 -> 4 831 SX operations, force_loop 505 -> 439)."""
+    empty = sum((cs.fabs(L0o[i, j]) for j in range(6) for i in range(j, 6)), cs.SX(0)) == 0
     W = L0o + empty * cs.SX.eye(6)
     obj = Cholesky(W)
-    G = obj.solve(N)  # W^-1 N
-    K = Cholesky(cs.mtimes(N.T, G))
-    return K.solve(cs.mtimes(G.T, f_meas)), min_ratio(obj.pivot_ratio, K.pivot_ratio)
+    Y = obj.solve_lower(N)  # L^-1 N
+    K = Cholesky(cs.mtimes(Y.T, Y))
+    return (K.solve(cs.mtimes(Y.T, obj.solve_lower(f_meas))),
+            min_ratio(obj.pivot_ratio, K.pivot_ratio))
 
 
 def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d: cs.SX,

@@ -83,7 +83,7 @@ def build_tick_000_pd(task: Task) -> Derived:
     K_V = sig.input("K_V_pose", 6, PORT_K_V_POSE)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     sym = SymbolicRobot(task.robot, q)
-    c = gc.contact_stage(task, sym, q, q_dot, v_e)
+    c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
     fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs)
     oMf = sym.frame_placement()
     e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
@@ -99,7 +99,7 @@ def build_tick_000_pd(task: Task) -> Derived:
                     "ROTATION_ERROR_MARGIN", "smallest relative Cholesky pivot (0 where the "
                     "rotation error is within ROTATION_ERROR_MARGIN of pi); below the threshold "
                     "the call returns STATUS_SINGULAR", checks=("pivot",)))
-    sig.output("orthogonality", gc.orthogonality_condition(c.N, c.T), gc.PORT_ORTHOGONALITY)
+    sig.output("orthogonality", gc.contact_orthogonality(task, c), gc.PORT_ORTHOGONALITY)
     sig.output("stability", fl.stability, gc.PORT_STABILITY)
     sig.output("e", e, PORT_E)
     sig.output("theta_dot_prime_u", theta_dot_prime_u, gc.PORT_THETA_DOT_PRIME_U)

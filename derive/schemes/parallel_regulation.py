@@ -115,7 +115,7 @@ def task_point(task: Task, q: cs.SX) -> TaskPoint:
     sym = SymbolicRobot(task.robot, q)
     nv = task.robot.nv
     J_A = sym.frame_jacobian()[:M_TASK, :]
-    g = sym.rnea(cs.SX.zeros(nv), None, gravity=True)
+    g = sym.gravity()
     G = joint_gravity_regressor(sym)
     x = sym.frame_placement().p
     if nv == M_TASK:

@@ -141,7 +141,7 @@ def build_tick_000_real(task: Task) -> Derived:
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     e_x, d_f, k_f, z_max, k_t, held = real_inputs(sig, task)
     sym = SymbolicRobot(task.robot, q)
-    c = gc.contact_stage(task, sym, q, q_dot, v_e)
+    c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
     N = c.N
     alpha_meas, filter_ratio = gc.force_filter(N, L0o, f_meas)
     spec = task.contact
@@ -182,7 +182,7 @@ def build_tick_000_real(task: Task) -> Derived:
                             "directions (zero while a rigid contact holds)", frame=_ON_N))
     sig.output("pivot_ratio", min_ratio(c.pivot_ratio, filter_ratio, K.pivot_ratio,
                                         d.pivot_ratio), gc.PORT_PIVOT_RATIO)
-    sig.output("orthogonality", gc.orthogonality_condition(N, c.T), gc.PORT_ORTHOGONALITY)
+    sig.output("orthogonality", gc.contact_orthogonality(task, c), gc.PORT_ORTHOGONALITY)
     sig.output("stability", cs.fmin(fl.stability, sampled_pd_condition(Phi, d_f, k_f, dt)),
                Port("1", "", "min(Fig. 5's min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), "
                     "2 - dt max_i sum_j sqrt(d_f_i d_f_j) |Phi_ij|, (2 d_f_i - k_f_i dt) / "

@@ -61,7 +61,7 @@ def _tick_000(task: Task, sig: Signature) -> tuple[SymbolicRobot, OperationalSpa
     Phi_e, b_e, A, B, theta_dot_prime_u = gc.decoupled_inputs(sig)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     sym = SymbolicRobot(task.robot, q)
-    c = gc.contact_stage(task, sym, q, q_dot, v_e)
+    c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
     fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs)
     osp = operational_space(sym, q_dot)
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
@@ -69,7 +69,7 @@ def _tick_000(task: Task, sig: Signature) -> tuple[SymbolicRobot, OperationalSpa
     tick_000_outputs(sig, task, q, q_dot, c, fl, d)
     sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio),
                gc.PORT_PIVOT_RATIO)
-    sig.output("orthogonality", gc.orthogonality_condition(c.N, c.T), gc.PORT_ORTHOGONALITY)
+    sig.output("orthogonality", gc.contact_orthogonality(task, c), gc.PORT_ORTHOGONALITY)
     sig.output("stability", fl.stability, gc.PORT_STABILITY)
     return sym, osp
 

@@ -28,7 +28,7 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   double_pendulum_dynamics_eval            <= 176 bytes
+ *   double_pendulum_dynamics_eval            <= 208 bytes
  *   double_pendulum_inverse_dynamics_eval    <= 128 bytes
  *   double_pendulum_coriolis_eval            <= 80 bytes
  *   double_pendulum_regressor_eval           <= 144 bytes
@@ -161,7 +161,7 @@ int double_pendulum_q_from_angles(const casadi_real* angles, casadi_real* q);
 int double_pendulum_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== double_pendulum_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 176 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 208 bytes.
  *
  * Inputs:
  *   q[2] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -213,7 +213,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[24];
+  casadi_real w[15];
 } double_pendulum_dynamics_workspace;
 /* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -261,7 +261,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[18];
+  casadi_real w[15];
 } double_pendulum_inverse_dynamics_workspace;
 /* Evaluate once; returns a DOUBLE_PENDULUM_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

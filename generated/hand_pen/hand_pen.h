@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   hand_pen_dynamics_eval                   <= 720 bytes
- *   hand_pen_grasp_eval                      <= 784 bytes
- *   hand_pen_hand_control_eval               <= 2016 bytes
+ *   hand_pen_dynamics_eval                   <= 752 bytes
+ *   hand_pen_grasp_eval                      <= 768 bytes
+ *   hand_pen_hand_control_eval               <= 2048 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see HAND_PEN_STATUS_* below. A refusal takes precedence over a
@@ -159,7 +159,7 @@ int hand_pen_q_from_angles(const casadi_real* angles, casadi_real* q);
 int hand_pen_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== hand_pen_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 720 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 752 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -211,7 +211,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[96];
+  casadi_real w[83];
 } hand_pen_dynamics_workspace;
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -229,7 +229,7 @@ int hand_pen_dynamics_eval_batch(long n, const hand_pen_dynamics_in* in, hand_pe
 size_t hand_pen_dynamics_sizeof(int which);
 
 /* ==== hand_pen_grasp(q, q_dot) -> (G, U_bar, J_hand, X_s, Y, u, u_dot, grasp_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 784 bytes.
+ * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 768 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -313,7 +313,7 @@ int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_gras
 size_t hand_pen_grasp_sizeof(int which);
 
 /* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 2016 bytes.
+ * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 2048 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -466,7 +466,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[15];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[251];
+  casadi_real w[243];
 } hand_pen_hand_control_workspace;
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   jaco_plane_dynamics_eval                 <= 1232 bytes
- *   jaco_plane_inverse_dynamics_eval         <= 880 bytes
- *   jaco_plane_contact_eval                  <= 1056 bytes
- *   jaco_plane_decoupled_control_eval        <= 2848 bytes
+ *   jaco_plane_dynamics_eval                 <= 1184 bytes
+ *   jaco_plane_inverse_dynamics_eval         <= 768 bytes
+ *   jaco_plane_contact_eval                  <= 560 bytes
+ *   jaco_plane_decoupled_control_eval        <= 2736 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see JACO_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -162,7 +162,7 @@ int jaco_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int jaco_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== jaco_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1232 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1184 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -214,7 +214,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[180];
+  casadi_real w[151];
 } jaco_plane_dynamics_workspace;
 /* Evaluate once; returns a JACO_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -232,7 +232,7 @@ int jaco_plane_dynamics_eval_batch(long n, const jaco_plane_dynamics_in* in, jac
 size_t jaco_plane_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 880 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 768 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -262,7 +262,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[157];
+  casadi_real w[137];
 } jaco_plane_inverse_dynamics_workspace;
 /* Evaluate once; returns a JACO_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -280,7 +280,7 @@ int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dyna
 size_t jaco_plane_inverse_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1056 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 560 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -331,7 +331,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[134];
+  casadi_real w[64];
 } jaco_plane_contact_workspace;
 /* Evaluate once; returns a JACO_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -349,7 +349,7 @@ int jaco_plane_contact_eval_batch(long n, const jaco_plane_contact_in* in, jaco_
 size_t jaco_plane_contact_sizeof(int which);
 
 /* ==== jaco_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2848 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2736 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -467,7 +467,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[331];
+  casadi_real w[319];
 } jaco_plane_decoupled_control_workspace;
 /* Evaluate once; returns a JACO_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_dynamics_eval                      <= 1280 bytes
- *   panda_inverse_dynamics_eval              <= 896 bytes
- *   panda_coriolis_eval                      <= 2496 bytes
+ *   panda_dynamics_eval                      <= 1008 bytes
+ *   panda_inverse_dynamics_eval              <= 768 bytes
+ *   panda_coriolis_eval                      <= 2480 bytes
  *   panda_euler_pose_eval                    <= 528 bytes
- *   panda_regressor_eval                     <= 896 bytes
+ *   panda_regressor_eval                     <= 608 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_STATUS_* below. A refusal takes precedence over a
@@ -163,7 +163,7 @@ int panda_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -215,7 +215,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[190];
+  casadi_real w[160];
 } panda_dynamics_workspace;
 /* Evaluate once; returns a PANDA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -233,7 +233,7 @@ int panda_dynamics_eval_batch(long n, const panda_dynamics_in* in, panda_dynamic
 size_t panda_dynamics_sizeof(int which);
 
 /* ==== panda_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 768 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -263,7 +263,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[174];
+  casadi_real w[151];
 } panda_inverse_dynamics_workspace;
 /* Evaluate once; returns a PANDA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -281,7 +281,7 @@ int panda_inverse_dynamics_eval_batch(long n, const panda_inverse_dynamics_in* i
 size_t panda_inverse_dynamics_sizeof(int which);
 
 /* ==== panda_coriolis(q, q_dot) -> (C, M_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 2496 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 2480 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -315,7 +315,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[2];
   casadi_int iw[1];
-  casadi_real w[271];
+  casadi_real w[280];
 } panda_coriolis_workspace;
 /* Evaluate once; returns a PANDA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -385,7 +385,7 @@ int panda_euler_pose_eval_batch(long n, const panda_euler_pose_in* in, panda_eul
 size_t panda_euler_pose_sizeof(int which);
 
 /* ==== panda_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 896 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 608 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -417,7 +417,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[79];
+  casadi_real w[61];
 } panda_regressor_workspace;
 /* Evaluate once; returns a PANDA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,14 +28,14 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_parallel_dynamics_eval             <= 1280 bytes
- *   panda_parallel_task_space_dynamics_eval  <= 3088 bytes
+ *   panda_parallel_dynamics_eval             <= 1008 bytes
+ *   panda_parallel_task_space_dynamics_eval  <= 2992 bytes
  *   panda_parallel_gravity_regressor_eval    <= 448 bytes
- *   panda_parallel_parallel_inverse_dynamics_eval <= 3680 bytes
- *   panda_parallel_parallel_passivity_eval   <= 3632 bytes
- *   panda_parallel_parallel_pid_eval         <= 1600 bytes
- *   panda_parallel_parallel_pid_adaptive_gravity_eval <= 1920 bytes
- *   panda_parallel_parallel_output_feedback_eval <= 1520 bytes
+ *   panda_parallel_parallel_inverse_dynamics_eval <= 3616 bytes
+ *   panda_parallel_parallel_passivity_eval   <= 3568 bytes
+ *   panda_parallel_parallel_pid_eval         <= 1728 bytes
+ *   panda_parallel_parallel_pid_adaptive_gravity_eval <= 1952 bytes
+ *   panda_parallel_parallel_output_feedback_eval <= 1568 bytes
  *   panda_parallel_parallel_output_feedback_init_eval <= 272 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -171,7 +171,7 @@ int panda_parallel_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_parallel_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_parallel_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -223,7 +223,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[190];
+  casadi_real w[160];
 } panda_parallel_dynamics_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -241,7 +241,7 @@ int panda_parallel_dynamics_eval_batch(long n, const panda_parallel_dynamics_in*
 size_t panda_parallel_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_task_space_dynamics(q, q_dot) -> (x, x_dot, J_A, Jdot_qdot, B, C, Bdot, g, mu_N, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 3088 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 2992 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -312,7 +312,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[394];
+  casadi_real w[396];
 } panda_parallel_task_space_dynamics_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -372,7 +372,7 @@ int panda_parallel_gravity_regressor_eval_batch(long n, const panda_parallel_gra
 size_t panda_parallel_gravity_regressor_sizeof(int which);
 
 /* ==== panda_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I, k_N) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, gain_margin, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3680 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3616 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -498,7 +498,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[15];
   casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[433];
+  casadi_real w[444];
 } panda_parallel_parallel_inverse_dynamics_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -516,7 +516,7 @@ int panda_parallel_parallel_inverse_dynamics_eval_batch(long n, const panda_para
 size_t panda_parallel_parallel_inverse_dynamics_sizeof(int which);
 
 /* ==== panda_parallel_parallel_passivity(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, k_N) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3632 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 3568 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -635,7 +635,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[429];
+  casadi_real w[440];
 } panda_parallel_parallel_passivity_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -653,7 +653,7 @@ int panda_parallel_parallel_passivity_eval_batch(long n, const panda_parallel_pa
 size_t panda_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== panda_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1600 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1728 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -761,7 +761,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[185];
+  casadi_real w[187];
 } panda_parallel_parallel_pid_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -779,7 +779,7 @@ int panda_parallel_parallel_pid_eval_batch(long n, const panda_parallel_parallel
 size_t panda_parallel_parallel_pid_sizeof(int which);
 
 /* ==== panda_parallel_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1920 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1952 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -893,7 +893,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[245];
+  casadi_real w[234];
 } panda_parallel_parallel_pid_adaptive_gravity_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -911,7 +911,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval_batch(long n, const panda_
 size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 
 /* ==== panda_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1520 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1568 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1038,7 +1038,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[156];
+  casadi_real w[162];
 } panda_parallel_parallel_output_feedback_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

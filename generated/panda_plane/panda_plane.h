@@ -28,13 +28,13 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_plane_dynamics_eval                <= 1280 bytes
- *   panda_plane_contact_eval                 <= 752 bytes
- *   panda_plane_decoupled_control_eval       <= 2576 bytes
- *   panda_plane_force_loop_eval              <= 896 bytes
- *   panda_plane_tick_000_eval                <= 3184 bytes
- *   panda_plane_tick_000_real_eval           <= 4352 bytes
- *   panda_plane_tick_000_pd_eval             <= 3232 bytes
+ *   panda_plane_dynamics_eval                <= 1008 bytes
+ *   panda_plane_contact_eval                 <= 544 bytes
+ *   panda_plane_decoupled_control_eval       <= 2368 bytes
+ *   panda_plane_force_loop_eval              <= 944 bytes
+ *   panda_plane_tick_000_eval                <= 2832 bytes
+ *   panda_plane_tick_000_real_eval           <= 4080 bytes
+ *   panda_plane_tick_000_pd_eval             <= 3072 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -168,7 +168,7 @@ int panda_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -220,7 +220,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[190];
+  casadi_real w[160];
 } panda_plane_dynamics_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -238,7 +238,7 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 size_t panda_plane_dynamics_sizeof(int which);
 
 /* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 752 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 544 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -289,7 +289,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[100];
+  casadi_real w[60];
 } panda_plane_contact_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -307,7 +307,7 @@ int panda_plane_contact_eval_batch(long n, const panda_plane_contact_in* in, pan
 size_t panda_plane_contact_sizeof(int which);
 
 /* ==== panda_plane_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2576 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2368 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -425,7 +425,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[336];
+  casadi_real w[308];
 } panda_plane_decoupled_control_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -443,7 +443,7 @@ int panda_plane_decoupled_control_eval_batch(long n, const panda_plane_decoupled
 size_t panda_plane_decoupled_control_sizeof(int which);
 
 /* ==== panda_plane_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 896 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 944 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -530,7 +530,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[9];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[75];
+  casadi_real w[80];
 } panda_plane_force_loop_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -548,7 +548,7 @@ int panda_plane_force_loop_eval_batch(long n, const panda_plane_force_loop_in* i
 size_t panda_plane_force_loop_sizeof(int which);
 
 /* ==== panda_plane_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3184 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2832 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -712,7 +712,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[16];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[407];
+  casadi_real w[358];
 } panda_plane_tick_000_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -730,7 +730,7 @@ int panda_plane_tick_000_eval_batch(long n, const panda_plane_tick_000_in* in, p
 size_t panda_plane_tick_000_sizeof(int which);
 
 /* ==== panda_plane_tick_000_real(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0, e_x, d_f, k_f, z_max, k_t, held) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, f_t, f_c_ff, w, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4352 bytes.
+ * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4080 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -941,7 +941,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[22];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[547];
+  casadi_real w[504];
 } panda_plane_tick_000_real_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -959,7 +959,7 @@ int panda_plane_tick_000_real_eval_batch(long n, const panda_plane_tick_000_real
 size_t panda_plane_tick_000_real_sizeof(int which);
 
 /* ==== panda_plane_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3232 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3072 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1160,7 +1160,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[19];
   casadi_int iw[1];
-  casadi_real w[408];
+  casadi_real w[383];
 } panda_plane_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_push_dynamics_eval                 <= 1280 bytes
+ *   panda_push_dynamics_eval                 <= 1008 bytes
  *   panda_push_contact_eval                  <= 368 bytes
- *   panda_push_unknown_env_control_eval      <= 2192 bytes
- *   panda_push_unknown_env_contact_eval      <= 1904 bytes
+ *   panda_push_unknown_env_control_eval      <= 1984 bytes
+ *   panda_push_unknown_env_contact_eval      <= 1888 bytes
  *   panda_push_special_basis_eval            <= 1136 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -164,7 +164,7 @@ int panda_push_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_push_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_push_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -216,7 +216,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[190];
+  casadi_real w[160];
 } panda_push_dynamics_workspace;
 /* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -303,7 +303,7 @@ int panda_push_contact_eval_batch(long n, const panda_push_contact_in* in, panda
 size_t panda_push_contact_sizeof(int which);
 
 /* ==== panda_push_unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 2192 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1984 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -400,7 +400,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[7];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[270];
+  casadi_real w[242];
 } panda_push_unknown_env_control_workspace;
 /* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -418,7 +418,7 @@ int panda_push_unknown_env_control_eval_batch(long n, const panda_push_unknown_e
 size_t panda_push_unknown_env_control_sizeof(int which);
 
 /* ==== panda_push_unknown_env_contact(S1, T2, Phi_r, b_r, f_r, Phi_e, b_e, b_c) -> (a1_r, a2_r, f2_c, a2_e, a_r, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1904 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 1888 bytes.
  *
  * Inputs:
  *   S1[6x5, column-major] motion freedoms of the contact (6 x (6-d))

@@ -28,12 +28,12 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rigid_plane_dynamics_eval          <= 1280 bytes
+ *   panda_rigid_plane_dynamics_eval          <= 1008 bytes
  *   panda_rigid_plane_environment_eval       <= 128 bytes
- *   panda_rigid_plane_coupled_dynamics_eval  <= 2384 bytes
+ *   panda_rigid_plane_coupled_dynamics_eval  <= 2240 bytes
  *   panda_rigid_plane_filter_measures_eval   <= 1152 bytes
  *   panda_rigid_plane_environment_coordinates_eval <= 912 bytes
- *   panda_rigid_plane_force_control_eval     <= 2576 bytes
+ *   panda_rigid_plane_force_control_eval     <= 2416 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -165,7 +165,7 @@ int panda_rigid_plane_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rigid_plane_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rigid_plane_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -217,7 +217,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[190];
+  casadi_real w[160];
 } panda_rigid_plane_dynamics_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -300,7 +300,7 @@ int panda_rigid_plane_environment_eval_batch(long n, const panda_rigid_plane_env
 size_t panda_rigid_plane_environment_sizeof(int which);
 
 /* ==== panda_rigid_plane_coupled_dynamics(q, q_dot, s, s_dot, u) -> (Q, m, Q_hat, m_hat, lambda_R, s_ddot_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2384 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2240 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -367,7 +367,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[293];
+  casadi_real w[274];
 } panda_rigid_plane_coupled_dynamics_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -536,7 +536,7 @@ int panda_rigid_plane_environment_coordinates_eval_batch(long n, const panda_rig
 size_t panda_rigid_plane_environment_coordinates_sizeof(int which);
 
 /* ==== panda_rigid_plane_force_control(q, q_dot, s, s_dot, lambda_m, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2576 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2416 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -643,7 +643,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[316];
+  casadi_real w[290];
 } panda_rigid_plane_force_control_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

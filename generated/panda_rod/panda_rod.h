@@ -28,18 +28,18 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rod_dynamics_eval                  <= 1280 bytes
- *   panda_rod_contact_eval                   <= 672 bytes
- *   panda_rod_contact_dynamics_eval          <= 2800 bytes
- *   panda_rod_decoupled_control_eval         <= 2544 bytes
- *   panda_rod_force_loop_eval                <= 720 bytes
- *   panda_rod_projections_eval               <= 1920 bytes
+ *   panda_rod_dynamics_eval                  <= 1008 bytes
+ *   panda_rod_contact_eval                   <= 576 bytes
+ *   panda_rod_contact_dynamics_eval          <= 2672 bytes
+ *   panda_rod_decoupled_control_eval         <= 2304 bytes
+ *   panda_rod_force_loop_eval                <= 736 bytes
+ *   panda_rod_projections_eval               <= 1904 bytes
  *   panda_rod_projections_general_eval       <= 816 bytes
  *   panda_rod_complement_eval                <= 288 bytes
- *   panda_rod_tick_000_eval                  <= 2992 bytes
- *   panda_rod_tick_000_special_eval          <= 2704 bytes
- *   panda_rod_tick_000_real_eval             <= 4112 bytes
- *   panda_rod_tick_000_pd_eval               <= 3264 bytes
+ *   panda_rod_tick_000_eval                  <= 2816 bytes
+ *   panda_rod_tick_000_special_eval          <= 2608 bytes
+ *   panda_rod_tick_000_real_eval             <= 4048 bytes
+ *   panda_rod_tick_000_pd_eval               <= 3088 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -178,7 +178,7 @@ int panda_rod_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rod_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rod_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -230,7 +230,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[191];
+  casadi_real w[161];
 } panda_rod_dynamics_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -248,7 +248,7 @@ int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda
 size_t panda_rod_dynamics_sizeof(int which);
 
 /* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 672 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 576 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -299,7 +299,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[88];
+  casadi_real w[69];
 } panda_rod_contact_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -317,7 +317,7 @@ int panda_rod_contact_eval_batch(long n, const panda_rod_contact_in* in, panda_r
 size_t panda_rod_contact_sizeof(int which);
 
 /* ==== panda_rod_contact_dynamics(q, q_dot, f, N, T, T_dot_beta, Phi_e, b_e) -> (Lambda_0, mu_p, Lambda_rel, f_prime, beta_dot, alpha, theta_dot_prime, f_c, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2800 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2672 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -416,7 +416,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[8];
   casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[323];
+  casadi_real w[304];
 } panda_rod_contact_dynamics_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -434,7 +434,7 @@ int panda_rod_contact_dynamics_eval_batch(long n, const panda_rod_contact_dynami
 size_t panda_rod_contact_dynamics_sizeof(int which);
 
 /* ==== panda_rod_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2544 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2304 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -552,7 +552,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[330];
+  casadi_real w[303];
 } panda_rod_decoupled_control_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -570,7 +570,7 @@ int panda_rod_decoupled_control_eval_batch(long n, const panda_rod_decoupled_con
 size_t panda_rod_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 720 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 736 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -676,7 +676,7 @@ int panda_rod_force_loop_eval_batch(long n, const panda_rod_force_loop_in* in, p
 size_t panda_rod_force_loop_sizeof(int which);
 
 /* ==== panda_rod_projections(N, T, A, B) -> (Omega_f, Omega_f_bar, Omega_m, Omega_m_bar, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1920 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 1904 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -895,7 +895,7 @@ int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, p
 size_t panda_rod_complement_sizeof(int which);
 
 /* ==== panda_rod_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2992 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2816 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1060,7 +1060,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[16];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[388];
+  casadi_real w[365];
 } panda_rod_tick_000_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1078,7 +1078,7 @@ int panda_rod_tick_000_eval_batch(long n, const panda_rod_tick_000_in* in, panda
 size_t panda_rod_tick_000_sizeof(int which);
 
 /* ==== panda_rod_tick_000_special(q, q_dot, f_meas, alpha_d, z, k_p, k_i, dt, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2704 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2608 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1207,7 +1207,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[10];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[336];
+  casadi_real w[301];
 } panda_rod_tick_000_special_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1225,7 +1225,7 @@ int panda_rod_tick_000_special_eval_batch(long n, const panda_rod_tick_000_speci
 size_t panda_rod_tick_000_special_sizeof(int which);
 
 /* ==== panda_rod_tick_000_real(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0, e_x, d_f, k_f, z_max, k_t, held) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, f_t, f_c_ff, w, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4112 bytes.
+ * Derived in hybridgen.derive.schemes.real_contact. Stack: <= 4048 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1437,7 +1437,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[22];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[528];
+  casadi_real w[513];
 } panda_rod_tick_000_real_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1455,7 +1455,7 @@ int panda_rod_tick_000_real_eval_batch(long n, const panda_rod_tick_000_real_in*
 size_t panda_rod_tick_000_real_sizeof(int which);
 
 /* ==== panda_rod_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3264 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3088 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1657,7 +1657,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[19];
   casadi_int iw[1];
-  casadi_real w[414];
+  casadi_real w[390];
 } panda_rod_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,12 +28,12 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_rod_franka_dynamics_eval           <= 1280 bytes
- *   panda_rod_franka_contact_eval            <= 672 bytes
- *   panda_rod_franka_decoupled_control_eval  <= 2544 bytes
- *   panda_rod_franka_force_loop_eval         <= 720 bytes
+ *   panda_rod_franka_dynamics_eval           <= 1008 bytes
+ *   panda_rod_franka_contact_eval            <= 576 bytes
+ *   panda_rod_franka_decoupled_control_eval  <= 2320 bytes
+ *   panda_rod_franka_force_loop_eval         <= 736 bytes
  *   panda_rod_franka_payload_eval            <= 256 bytes
- *   panda_rod_franka_tick_000_pd_eval        <= 3280 bytes
+ *   panda_rod_franka_tick_000_pd_eval        <= 3104 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_FRANKA_STATUS_* below. A refusal takes precedence over a
@@ -170,7 +170,7 @@ int panda_rod_franka_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_rod_franka_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_rod_franka_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -222,7 +222,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[191];
+  casadi_real w[161];
 } panda_rod_franka_dynamics_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -240,7 +240,7 @@ int panda_rod_franka_dynamics_eval_batch(long n, const panda_rod_franka_dynamics
 size_t panda_rod_franka_dynamics_sizeof(int which);
 
 /* ==== panda_rod_franka_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 672 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 576 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -291,7 +291,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[88];
+  casadi_real w[69];
 } panda_rod_franka_contact_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -309,7 +309,7 @@ int panda_rod_franka_contact_eval_batch(long n, const panda_rod_franka_contact_i
 size_t panda_rod_franka_contact_sizeof(int which);
 
 /* ==== panda_rod_franka_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, g, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2544 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2320 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -431,7 +431,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[330];
+  casadi_real w[303];
 } panda_rod_franka_decoupled_control_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -449,7 +449,7 @@ int panda_rod_franka_decoupled_control_eval_batch(long n, const panda_rod_franka
 size_t panda_rod_franka_decoupled_control_sizeof(int which);
 
 /* ==== panda_rod_franka_force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u, z_next, power, power_projected, pivot_ratio, stability) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 720 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 736 bytes.
  *
  * Inputs:
  *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
@@ -601,7 +601,7 @@ int panda_rod_franka_payload_eval_batch(long n, const panda_rod_franka_payload_i
 size_t panda_rod_franka_payload_sizeof(int which);
 
 /* ==== panda_rod_franka_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, g, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3280 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3104 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -807,7 +807,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[414];
+  casadi_real w[390];
 } panda_rod_franka_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

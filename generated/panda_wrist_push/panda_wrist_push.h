@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   panda_wrist_push_dynamics_eval           <= 1280 bytes
+ *   panda_wrist_push_dynamics_eval           <= 1008 bytes
  *   panda_wrist_push_wrist_control_eval      <= 1296 bytes
- *   panda_wrist_push_wrist_tick_eval         <= 3488 bytes
+ *   panda_wrist_push_wrist_tick_eval         <= 3248 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_WRIST_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -160,7 +160,7 @@ int panda_wrist_push_q_from_angles(const casadi_real* angles, casadi_real* q);
 int panda_wrist_push_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== panda_wrist_push_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1280 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1008 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -212,7 +212,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[190];
+  casadi_real w[160];
 } panda_wrist_push_dynamics_workspace;
 /* Evaluate once; returns a PANDA_WRIST_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -333,7 +333,7 @@ int panda_wrist_push_wrist_control_eval_batch(long n, const panda_wrist_push_wri
 size_t panda_wrist_push_wrist_control_sizeof(int which);
 
 /* ==== panda_wrist_push_wrist_tick(q, q_dot, R_e, v_r, S1, T2, u_m, u_f, p_e, f_r_meas, a_r_prev, k_p, k_v, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, xi_d, oMF_d, a_F, u_m_real, u_f_real, pivot_ratio, orthogonality, rotation) ====
- * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 3488 bytes.
+ * Derived in hybridgen.derive.schemes.unknown_environment. Stack: <= 3248 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -489,7 +489,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[17];
   casadi_int iw[1];
-  casadi_real w[451];
+  casadi_real w[424];
 } panda_wrist_push_wrist_tick_workspace;
 /* Evaluate once; returns a PANDA_WRIST_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

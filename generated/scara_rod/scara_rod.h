@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   scara_rod_workcell_model_eval            <= 1808 bytes
  *   scara_rod_workcell_distribute_eval       <= 1376 bytes
- *   scara_rod_workcell_control_eval          <= 2848 bytes
+ *   scara_rod_workcell_control_eval          <= 2832 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see SCARA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -328,7 +328,7 @@ int scara_rod_workcell_distribute_eval_batch(long n, const scara_rod_workcell_di
 size_t scara_rod_workcell_distribute_sizeof(int which);
 
 /* ==== scara_rod_workcell_control(q, q_dot, theta_ref, theta_dot_ref, k_v, alpha_d, k_f, f_sensor_left, f_sensor_right, squeeze) -> (tau, tau_unsaturated, tau_safe, f, alpha_cmd, alpha_meas, theta, theta_dot_0, theta_dot_comm, power_projected, power_total, loop_residual, pivot_ratio) ====
- * Derived in hybridgen.derive.dual_arm. Stack: <= 2848 bytes.
+ * Derived in hybridgen.derive.dual_arm. Stack: <= 2832 bytes.
  *
  * Inputs:
  *   q[10] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -441,7 +441,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[10];
   casadi_real* res[13];
   casadi_int iw[1];
-  casadi_real w[341];
+  casadi_real w[339];
 } scara_rod_workcell_control_workspace;
 /* Evaluate once; returns a SCARA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

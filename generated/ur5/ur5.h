@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_dynamics_eval                        <= 1024 bytes
- *   ur5_inverse_dynamics_eval                <= 704 bytes
- *   ur5_coriolis_eval                        <= 1088 bytes
+ *   ur5_dynamics_eval                        <= 800 bytes
+ *   ur5_inverse_dynamics_eval                <= 672 bytes
+ *   ur5_coriolis_eval                        <= 1040 bytes
  *   ur5_euler_pose_eval                      <= 448 bytes
- *   ur5_regressor_eval                       <= 544 bytes
+ *   ur5_regressor_eval                       <= 352 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_STATUS_* below. A refusal takes precedence over a
@@ -163,7 +163,7 @@ int ur5_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 800 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -215,7 +215,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[137];
+  casadi_real w[107];
 } ur5_dynamics_workspace;
 /* Evaluate once; returns a UR5_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -233,7 +233,7 @@ int ur5_dynamics_eval_batch(long n, const ur5_dynamics_in* in, ur5_dynamics_out*
 size_t ur5_dynamics_sizeof(int which);
 
 /* ==== ur5_inverse_dynamics(q, q_dot, q_ddot) -> (tau) ====
- * Derived in hybridgen.derive.robot. Stack: <= 704 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 672 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -263,7 +263,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[113];
+  casadi_real w[99];
 } ur5_inverse_dynamics_workspace;
 /* Evaluate once; returns a UR5_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -281,7 +281,7 @@ int ur5_inverse_dynamics_eval_batch(long n, const ur5_inverse_dynamics_in* in, u
 size_t ur5_inverse_dynamics_sizeof(int which);
 
 /* ==== ur5_coriolis(q, q_dot) -> (C, M_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1088 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1040 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -315,7 +315,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[2];
   casadi_int iw[1];
-  casadi_real w[149];
+  casadi_real w[142];
 } ur5_coriolis_workspace;
 /* Evaluate once; returns a UR5_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -385,7 +385,7 @@ int ur5_euler_pose_eval_batch(long n, const ur5_euler_pose_in* in, ur5_euler_pos
 size_t ur5_euler_pose_sizeof(int which);
 
 /* ==== ur5_regressor(q, q_dot, q_ddot) -> (Y) ====
- * Derived in hybridgen.derive.robot. Stack: <= 544 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 352 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -417,7 +417,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[1];
   casadi_int iw[1];
-  casadi_real w[61];
+  casadi_real w[45];
 } ur5_regressor_workspace;
 /* Evaluate once; returns a UR5_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,9 +28,9 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_edge_dynamics_eval                   <= 1024 bytes
- *   ur5_edge_contact_eval                    <= 624 bytes
- *   ur5_edge_decoupled_control_eval          <= 2208 bytes
+ *   ur5_edge_dynamics_eval                   <= 800 bytes
+ *   ur5_edge_contact_eval                    <= 480 bytes
+ *   ur5_edge_decoupled_control_eval          <= 2096 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_EDGE_STATUS_* below. A refusal takes precedence over a
@@ -160,7 +160,7 @@ int ur5_edge_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_edge_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_edge_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 800 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -212,7 +212,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[137];
+  casadi_real w[107];
 } ur5_edge_dynamics_workspace;
 /* Evaluate once; returns a UR5_EDGE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -230,7 +230,7 @@ int ur5_edge_dynamics_eval_batch(long n, const ur5_edge_dynamics_in* in, ur5_edg
 size_t ur5_edge_dynamics_sizeof(int which);
 
 /* ==== ur5_edge_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 624 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 480 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -281,7 +281,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[76];
+  casadi_real w[57];
 } ur5_edge_contact_workspace;
 /* Evaluate once; returns a UR5_EDGE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -299,7 +299,7 @@ int ur5_edge_contact_eval_batch(long n, const ur5_edge_contact_in* in, ur5_edge_
 size_t ur5_edge_contact_sizeof(int which);
 
 /* ==== ur5_edge_decoupled_control(q, q_dot, N, T, T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u, f_c_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, Lambda_0, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2208 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 2096 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -417,7 +417,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[247];
+  casadi_real w[211];
 } ur5_edge_decoupled_control_workspace;
 /* Evaluate once; returns a UR5_EDGE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -28,12 +28,12 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_figure8_dynamics_eval                <= 1024 bytes
+ *   ur5_figure8_dynamics_eval                <= 800 bytes
  *   ur5_figure8_surface_eval                 <= 80 bytes
  *   ur5_figure8_surface_coordinates_eval     <= 464 bytes
- *   ur5_figure8_surface_dynamics_eval        <= 1472 bytes
- *   ur5_figure8_cole_control_eval            <= 2128 bytes
- *   ur5_figure8_tick_001_eval                <= 2128 bytes
+ *   ur5_figure8_surface_dynamics_eval        <= 1408 bytes
+ *   ur5_figure8_cole_control_eval            <= 2144 bytes
+ *   ur5_figure8_tick_001_eval                <= 2144 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_FIGURE8_STATUS_* below. A refusal takes precedence over a
@@ -165,7 +165,7 @@ int ur5_figure8_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_figure8_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_figure8_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 800 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -217,7 +217,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[137];
+  casadi_real w[107];
 } ur5_figure8_dynamics_workspace;
 /* Evaluate once; returns a UR5_FIGURE8_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -355,7 +355,7 @@ int ur5_figure8_surface_coordinates_eval_batch(long n, const ur5_figure8_surface
 size_t ur5_figure8_surface_coordinates_sizeof(int which);
 
 /* ==== ur5_figure8_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1472 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1408 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -412,7 +412,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[200];
+  casadi_real w[194];
 } ur5_figure8_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_FIGURE8_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -430,7 +430,7 @@ int ur5_figure8_surface_dynamics_eval_batch(long n, const ur5_figure8_surface_dy
 size_t ur5_figure8_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_figure8_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2128 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2144 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -546,7 +546,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[247];
+  casadi_real w[250];
 } ur5_figure8_cole_control_workspace;
 /* Evaluate once; returns a UR5_FIGURE8_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -564,7 +564,7 @@ int ur5_figure8_cole_control_eval_batch(long n, const ur5_figure8_cole_control_i
 size_t ur5_figure8_cole_control_sizeof(int which);
 
 /* ==== ur5_figure8_tick_001(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, X) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2128 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2144 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -684,7 +684,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[12];
   casadi_int iw[1];
-  casadi_real w[247];
+  casadi_real w[250];
 } ur5_figure8_tick_001_workspace;
 /* Evaluate once; returns a UR5_FIGURE8_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

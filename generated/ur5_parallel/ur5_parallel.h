@@ -28,16 +28,16 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_parallel_dynamics_eval               <= 656 bytes
- *   ur5_parallel_task_space_dynamics_eval    <= 912 bytes
- *   ur5_parallel_task_space_regressor_eval   <= 832 bytes
+ *   ur5_parallel_dynamics_eval               <= 576 bytes
+ *   ur5_parallel_task_space_dynamics_eval    <= 928 bytes
+ *   ur5_parallel_task_space_regressor_eval   <= 672 bytes
  *   ur5_parallel_gravity_regressor_eval      <= 368 bytes
- *   ur5_parallel_parallel_inverse_dynamics_eval <= 1312 bytes
- *   ur5_parallel_parallel_passivity_eval     <= 1264 bytes
- *   ur5_parallel_parallel_passivity_adaptive_eval <= 11616 bytes
- *   ur5_parallel_parallel_pid_eval           <= 368 bytes
+ *   ur5_parallel_parallel_inverse_dynamics_eval <= 1264 bytes
+ *   ur5_parallel_parallel_passivity_eval     <= 1232 bytes
+ *   ur5_parallel_parallel_passivity_adaptive_eval <= 11632 bytes
+ *   ur5_parallel_parallel_pid_eval           <= 352 bytes
  *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 608 bytes
- *   ur5_parallel_parallel_output_feedback_eval <= 480 bytes
+ *   ur5_parallel_parallel_output_feedback_eval <= 464 bytes
  *   ur5_parallel_parallel_output_feedback_init_eval <= 176 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -175,7 +175,7 @@ int ur5_parallel_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_parallel_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_parallel_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 656 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 576 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -227,7 +227,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[65];
+  casadi_real w[55];
 } ur5_parallel_dynamics_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -245,7 +245,7 @@ int ur5_parallel_dynamics_eval_batch(long n, const ur5_parallel_dynamics_in* in,
 size_t ur5_parallel_dynamics_sizeof(int which);
 
 /* ==== ur5_parallel_task_space_dynamics(q, q_dot) -> (x, x_dot, J_A, Jdot_qdot, B, C, Bdot, g, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 912 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 928 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -312,7 +312,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[124];
+  casadi_real w[115];
 } ur5_parallel_task_space_dynamics_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -330,7 +330,7 @@ int ur5_parallel_task_space_dynamics_eval_batch(long n, const ur5_parallel_task_
 size_t ur5_parallel_task_space_dynamics_sizeof(int which);
 
 /* ==== ur5_parallel_task_space_regressor(q, q_dot, r, r_dot) -> (Y, pivot_ratio) ====
- * Derived in hybridgen.derive.task_space. Stack: <= 832 bytes.
+ * Derived in hybridgen.derive.task_space. Stack: <= 672 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -371,7 +371,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[2];
   casadi_int iw[1];
-  casadi_real w[110];
+  casadi_real w[92];
 } ur5_parallel_task_space_regressor_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -442,7 +442,7 @@ int ur5_parallel_gravity_regressor_eval_batch(long n, const ur5_parallel_gravity
 size_t ur5_parallel_gravity_regressor_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, gain_margin, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1312 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1264 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -563,7 +563,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[155];
+  casadi_real w[150];
 } ur5_parallel_parallel_inverse_dynamics_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -581,7 +581,7 @@ int ur5_parallel_parallel_inverse_dynamics_eval_batch(long n, const ur5_parallel
 size_t ur5_parallel_parallel_inverse_dynamics_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_passivity(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1264 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1232 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -695,7 +695,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[151];
+  casadi_real w[146];
 } ur5_parallel_parallel_passivity_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -713,7 +713,7 @@ int ur5_parallel_parallel_passivity_eval_batch(long n, const ur5_parallel_parall
 size_t ur5_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_passivity_adaptive(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, Gamma) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio, pi_hat_dot) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11616 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11632 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -838,7 +838,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[12];
   casadi_int iw[1];
-  casadi_real w[542];
+  casadi_real w[544];
 } ur5_parallel_parallel_passivity_adaptive_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -856,7 +856,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval_batch(long n, const ur5_parall
 size_t ur5_parallel_parallel_passivity_adaptive_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 368 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 352 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -959,7 +959,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[45];
+  casadi_real w[44];
 } ur5_parallel_parallel_pid_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1086,7 +1086,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[65];
+  casadi_real w[63];
 } ur5_parallel_parallel_pid_adaptive_gravity_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1104,7 +1104,7 @@ int ur5_parallel_parallel_pid_adaptive_gravity_eval_batch(long n, const ur5_para
 size_t ur5_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 480 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 464 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1226,7 +1226,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[47];
+  casadi_real w[49];
 } ur5_parallel_parallel_output_feedback_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

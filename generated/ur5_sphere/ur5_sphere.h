@@ -28,12 +28,12 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_sphere_dynamics_eval                 <= 1024 bytes
+ *   ur5_sphere_dynamics_eval                 <= 800 bytes
  *   ur5_sphere_surface_eval                  <= 176 bytes
  *   ur5_sphere_surface_coordinates_eval      <= 528 bytes
- *   ur5_sphere_surface_dynamics_eval         <= 1616 bytes
- *   ur5_sphere_cole_control_eval             <= 2000 bytes
- *   ur5_sphere_tick_001_eval                 <= 2016 bytes
+ *   ur5_sphere_surface_dynamics_eval         <= 1568 bytes
+ *   ur5_sphere_cole_control_eval             <= 2016 bytes
+ *   ur5_sphere_tick_001_eval                 <= 2032 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPHERE_STATUS_* below. A refusal takes precedence over a
@@ -165,7 +165,7 @@ int ur5_sphere_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_sphere_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_sphere_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 800 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -217,7 +217,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[137];
+  casadi_real w[107];
 } ur5_sphere_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -357,7 +357,7 @@ int ur5_sphere_surface_coordinates_eval_batch(long n, const ur5_sphere_surface_c
 size_t ur5_sphere_surface_coordinates_sizeof(int which);
 
 /* ==== ur5_sphere_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1616 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1568 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -414,7 +414,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[213];
+  casadi_real w[207];
 } ur5_sphere_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -432,7 +432,7 @@ int ur5_sphere_surface_dynamics_eval_batch(long n, const ur5_sphere_surface_dyna
 size_t ur5_sphere_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_sphere_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, lambda_d_unilateral) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2000 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2016 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -552,7 +552,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[12];
   casadi_int iw[1];
-  casadi_real w[232];
+  casadi_real w[235];
 } ur5_sphere_cole_control_workspace;
 /* Evaluate once; returns a UR5_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -570,7 +570,7 @@ int ur5_sphere_cole_control_eval_batch(long n, const ur5_sphere_cole_control_in*
 size_t ur5_sphere_cole_control_sizeof(int which);
 
 /* ==== ur5_sphere_tick_001(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, lambda_d_unilateral, X) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2016 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2032 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -694,7 +694,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[13];
   casadi_int iw[1];
-  casadi_real w[234];
+  casadi_real w[237];
 } ur5_sphere_tick_001_workspace;
 /* Evaluate once; returns a UR5_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

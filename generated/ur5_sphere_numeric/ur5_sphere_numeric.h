@@ -28,10 +28,10 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_sphere_numeric_dynamics_eval         <= 1024 bytes
+ *   ur5_sphere_numeric_dynamics_eval         <= 800 bytes
  *   ur5_sphere_numeric_surface_eval          <= 240 bytes
- *   ur5_sphere_numeric_surface_dynamics_eval <= 1600 bytes
- *   ur5_sphere_numeric_cole_control_eval     <= 2032 bytes
+ *   ur5_sphere_numeric_surface_dynamics_eval <= 1536 bytes
+ *   ur5_sphere_numeric_cole_control_eval     <= 2048 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPHERE_NUMERIC_STATUS_* below. A refusal takes precedence over a
@@ -161,7 +161,7 @@ int ur5_sphere_numeric_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_sphere_numeric_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_sphere_numeric_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 800 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -213,7 +213,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[137];
+  casadi_real w[107];
 } ur5_sphere_numeric_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_NUMERIC_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -296,7 +296,7 @@ int ur5_sphere_numeric_surface_eval_batch(long n, const ur5_sphere_numeric_surfa
 size_t ur5_sphere_numeric_surface_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1600 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 1536 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -353,7 +353,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[211];
+  casadi_real w[205];
 } ur5_sphere_numeric_surface_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPHERE_NUMERIC_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -371,7 +371,7 @@ int ur5_sphere_numeric_surface_dynamics_eval_batch(long n, const ur5_sphere_nume
 size_t ur5_sphere_numeric_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2032 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2048 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -486,7 +486,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[238];
+  casadi_real w[241];
 } ur5_sphere_numeric_cole_control_workspace;
 /* Evaluate once; returns a UR5_SPHERE_NUMERIC_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

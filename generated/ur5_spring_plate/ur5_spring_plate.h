@@ -28,13 +28,13 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   ur5_spring_plate_dynamics_eval           <= 1024 bytes
+ *   ur5_spring_plate_dynamics_eval           <= 800 bytes
  *   ur5_spring_plate_environment_eval        <= 136 bytes
- *   ur5_spring_plate_coupled_dynamics_eval   <= 1760 bytes
- *   ur5_spring_plate_filter_measures_eval    <= 1200 bytes
+ *   ur5_spring_plate_coupled_dynamics_eval   <= 1616 bytes
+ *   ur5_spring_plate_filter_measures_eval    <= 1184 bytes
  *   ur5_spring_plate_environment_coordinates_eval <= 944 bytes
- *   ur5_spring_plate_force_control_eval      <= 2080 bytes
- *   ur5_spring_plate_motion_control_eval     <= 2096 bytes
+ *   ur5_spring_plate_force_control_eval      <= 1888 bytes
+ *   ur5_spring_plate_motion_control_eval     <= 1920 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPRING_PLATE_STATUS_* below. A refusal takes precedence over a
@@ -167,7 +167,7 @@ int ur5_spring_plate_q_from_angles(const casadi_real* angles, casadi_real* q);
 int ur5_spring_plate_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== ur5_spring_plate_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1024 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 800 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -219,7 +219,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[137];
+  casadi_real w[107];
 } ur5_spring_plate_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -315,7 +315,7 @@ int ur5_spring_plate_environment_eval_batch(long n, const ur5_spring_plate_envir
 size_t ur5_spring_plate_environment_sizeof(int which);
 
 /* ==== ur5_spring_plate_coupled_dynamics(q, q_dot, s, s_dot, u, env_params) -> (Q, m, Q_hat, m_hat, lambda_A, lambda_R, s_ddot_K, s_ddot_D, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1760 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1616 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -395,7 +395,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[6];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[232];
+  casadi_real w[208];
 } ur5_spring_plate_coupled_dynamics_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -413,7 +413,7 @@ int ur5_spring_plate_coupled_dynamics_eval_batch(long n, const ur5_spring_plate_
 size_t ur5_spring_plate_coupled_dynamics_sizeof(int which);
 
 /* ==== ur5_spring_plate_filter_measures(s, v_m, F_m, W) -> (s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1200 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1184 bytes.
  *
  * Inputs:
  *   s[4] environment coordinates (e): s_D, then s_K
@@ -467,7 +467,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[100];
+  casadi_real w[101];
 } ur5_spring_plate_filter_measures_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -564,7 +564,7 @@ int ur5_spring_plate_environment_coordinates_eval_batch(long n, const ur5_spring
 size_t ur5_spring_plate_environment_coordinates_sizeof(int which);
 
 /* ==== ur5_spring_plate_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2080 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1888 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -693,7 +693,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[16];
   casadi_real* res[9];
   casadi_int iw[1];
-  casadi_real w[235];
+  casadi_real w[207];
 } ur5_spring_plate_force_control_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -711,7 +711,7 @@ int ur5_spring_plate_force_control_eval_batch(long n, const ur5_spring_plate_for
 size_t ur5_spring_plate_force_control_sizeof(int which);
 
 /* ==== ur5_spring_plate_motion_control(q, q_dot, s, s_dot, lambda_m, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2096 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1920 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -857,7 +857,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[19];
   casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[239];
+  casadi_real w[211];
 } ur5_spring_plate_motion_control_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
