@@ -112,7 +112,9 @@ def householder_complement_with_ratio(X: cs.SX) -> tuple[cs.SX, cs.SX]:
     scale-aware measure as ``Cholesky.pivot_ratio``; 0 for a rank-deficient X).
 
     Householder QR of X without column pivoting (backward stable for full column rank); the
-    reflector signs follow the pivot's sign to avoid cancellation. The last n - m columns of
+    reflector signs follow the pivot's sign to avoid cancellation. Each reflection is applied
+    as X - (v 2 / v^T v)(v^T X), the scale on v's entries rather than on the product's
+    (panda_rod complement 256 -> 222 SX operations). The last n - m columns of
     Q = H_1 ... H_m span the Euclidean orthogonal complement of range(X), i.e. X^T Q_2 = 0.
     """
     n, m = X.shape
@@ -127,13 +129,13 @@ def householder_complement_with_ratio(X: cs.SX) -> tuple[cs.SX, cs.SX]:
         v = cs.SX(x)
         v[0] = x[0] + sign * alpha
         vv = cs.fmax(cs.dot(v, v), PIVOT_FLOOR)
-        R[k:, :] = R[k:, :] - cs.mtimes(v, cs.mtimes(v.T, R[k:, :])) * (2 / vv)
+        R[k:, :] = R[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, R[k:, :]))
         reflectors.append((k, v, vv))
     Q2 = cs.SX.zeros(n, n - m)
     for c in range(n - m):
         Q2[m + c, c] = 1
     for k, v, vv in reversed(reflectors):
-        Q2[k:, :] = Q2[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Q2[k:, :])) * (2 / vv)
+        Q2[k:, :] = Q2[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, Q2[k:, :]))
     scale = cs.SX(PIVOT_FLOOR)
     for j in range(m):
         scale = cs.fmax(scale, cs.dot(X[:, j], X[:, j]))
@@ -162,7 +164,7 @@ class HouseholderQR:
             v = cs.SX(x)
             v[0] = x[0] + sign * alpha
             vv = cs.fmax(cs.dot(v, v), PIVOT_FLOOR)
-            R[k:, :] = R[k:, :] - cs.mtimes(v, cs.mtimes(v.T, R[k:, :])) * (2 / vv)
+            R[k:, :] = R[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, R[k:, :]))
             self.reflectors.append((k, v, vv))
             pivots.append(R[k, k] ** 2)
         scale = cs.SX(PIVOT_FLOOR)
@@ -179,7 +181,7 @@ class HouseholderQR:
             raise ValueError(f"HouseholderQR.solve: square X expected, got {self.n} x {self.m}")
         Y = cs.SX(B)
         for k, v, vv in self.reflectors:
-            Y[k:, :] = Y[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Y[k:, :])) * (2 / vv)
+            Y[k:, :] = Y[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, Y[k:, :]))
         R, n = self.R, self.n
         X = cs.SX.zeros(n, B.shape[1])
         for c in range(B.shape[1]):

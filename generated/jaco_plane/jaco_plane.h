@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   jaco_plane_dynamics_eval                 <= 1184 bytes
  *   jaco_plane_inverse_dynamics_eval         <= 768 bytes
- *   jaco_plane_contact_eval                  <= 560 bytes
+ *   jaco_plane_contact_eval                  <= 544 bytes
  *   jaco_plane_decoupled_control_eval        <= 2736 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -280,7 +280,7 @@ int jaco_plane_inverse_dynamics_eval_batch(long n, const jaco_plane_inverse_dyna
 size_t jaco_plane_inverse_dynamics_sizeof(int which);
 
 /* ==== jaco_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 560 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 544 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -29,10 +29,10 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_plane_dynamics_eval                <= 1008 bytes
- *   panda_plane_contact_eval                 <= 544 bytes
+ *   panda_plane_contact_eval                 <= 528 bytes
  *   panda_plane_decoupled_control_eval       <= 2368 bytes
  *   panda_plane_force_loop_eval              <= 944 bytes
- *   panda_plane_tick_000_eval                <= 2832 bytes
+ *   panda_plane_tick_000_eval                <= 2816 bytes
  *   panda_plane_tick_000_real_eval           <= 4080 bytes
  *   panda_plane_tick_000_pd_eval             <= 3072 bytes
  *
@@ -238,7 +238,7 @@ int panda_plane_dynamics_eval_batch(long n, const panda_plane_dynamics_in* in, p
 size_t panda_plane_dynamics_sizeof(int which);
 
 /* ==== panda_plane_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 544 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 528 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -548,7 +548,7 @@ int panda_plane_force_loop_eval_batch(long n, const panda_plane_force_loop_in* i
 size_t panda_plane_force_loop_sizeof(int which);
 
 /* ==== panda_plane_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2832 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2816 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

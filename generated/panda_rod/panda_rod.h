@@ -29,13 +29,13 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_rod_dynamics_eval                  <= 1008 bytes
- *   panda_rod_contact_eval                   <= 576 bytes
+ *   panda_rod_contact_eval                   <= 608 bytes
  *   panda_rod_contact_dynamics_eval          <= 2672 bytes
  *   panda_rod_decoupled_control_eval         <= 2304 bytes
  *   panda_rod_force_loop_eval                <= 736 bytes
  *   panda_rod_projections_eval               <= 1904 bytes
- *   panda_rod_projections_general_eval       <= 816 bytes
- *   panda_rod_complement_eval                <= 288 bytes
+ *   panda_rod_projections_general_eval       <= 880 bytes
+ *   panda_rod_complement_eval                <= 320 bytes
  *   panda_rod_tick_000_eval                  <= 2816 bytes
  *   panda_rod_tick_000_special_eval          <= 2608 bytes
  *   panda_rod_tick_000_real_eval             <= 4048 bytes
@@ -248,7 +248,7 @@ int panda_rod_dynamics_eval_batch(long n, const panda_rod_dynamics_in* in, panda
 size_t panda_rod_dynamics_sizeof(int which);
 
 /* ==== panda_rod_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 576 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 608 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -299,7 +299,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[69];
+  casadi_real w[72];
 } panda_rod_contact_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -768,7 +768,7 @@ int panda_rod_projections_eval_batch(long n, const panda_rod_projections_in* in,
 size_t panda_rod_projections_sizeof(int which);
 
 /* ==== panda_rod_projections_general(N, T, N_prime, T_prime) -> (Omega_f_bar_general, Omega_m_bar_general, pivot_ratio, orthogonality) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 816 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 880 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -828,7 +828,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[4];
   casadi_int iw[1];
-  casadi_real w[104];
+  casadi_real w[110];
 } panda_rod_projections_general_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -846,7 +846,7 @@ int panda_rod_projections_general_eval_batch(long n, const panda_rod_projections
 size_t panda_rod_projections_general_sizeof(int which);
 
 /* ==== panda_rod_complement(N) -> (T, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 288 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 320 bytes.
  *
  * Inputs:
  *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
@@ -877,7 +877,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[1];
   casadi_real* res[2];
   casadi_int iw[1];
-  casadi_real w[34];
+  casadi_real w[37];
 } panda_rod_complement_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -29,7 +29,7 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   panda_rod_franka_dynamics_eval           <= 1008 bytes
- *   panda_rod_franka_contact_eval            <= 576 bytes
+ *   panda_rod_franka_contact_eval            <= 608 bytes
  *   panda_rod_franka_decoupled_control_eval  <= 2320 bytes
  *   panda_rod_franka_force_loop_eval         <= 736 bytes
  *   panda_rod_franka_payload_eval            <= 256 bytes
@@ -240,7 +240,7 @@ int panda_rod_franka_dynamics_eval_batch(long n, const panda_rod_franka_dynamics
 size_t panda_rod_franka_dynamics_sizeof(int which);
 
 /* ==== panda_rod_franka_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 576 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 608 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -291,7 +291,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[69];
+  casadi_real w[72];
 } panda_rod_franka_contact_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -29,7 +29,7 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   ur5_edge_dynamics_eval                   <= 800 bytes
- *   ur5_edge_contact_eval                    <= 480 bytes
+ *   ur5_edge_contact_eval                    <= 544 bytes
  *   ur5_edge_decoupled_control_eval          <= 2096 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -230,7 +230,7 @@ int ur5_edge_dynamics_eval_batch(long n, const ur5_edge_dynamics_in* in, ur5_edg
 size_t ur5_edge_dynamics_sizeof(int which);
 
 /* ==== ur5_edge_contact(q, q_dot, v_e) -> (N, T, T_dot_beta, theta, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 480 bytes.
+ * Derived in hybridgen.derive.schemes.general_contact. Stack: <= 544 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -281,7 +281,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[3];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[57];
+  casadi_real w[60];
 } ur5_edge_contact_workspace;
 /* Evaluate once; returns a UR5_EDGE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -29,7 +29,7 @@
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
  *   ur5_sphere_numeric_dynamics_eval         <= 800 bytes
- *   ur5_sphere_numeric_surface_eval          <= 240 bytes
+ *   ur5_sphere_numeric_surface_eval          <= 256 bytes
  *   ur5_sphere_numeric_surface_dynamics_eval <= 1536 bytes
  *   ur5_sphere_numeric_cole_control_eval     <= 2048 bytes
  *
@@ -231,7 +231,7 @@ int ur5_sphere_numeric_dynamics_eval_batch(long n, const ur5_sphere_numeric_dyna
 size_t ur5_sphere_numeric_dynamics_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_surface(u, u_dot) -> (phi, J_r, J_r_dot_u_dot, B, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 240 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 256 bytes.
  *
  * Inputs:
  *   u[3] surface parameters (r)
