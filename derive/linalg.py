@@ -45,17 +45,19 @@ class Cholesky:
         for k in range(1, n):
             scale = cs.fmax(scale, cs.fabs(A[k, k]))
         scale = cs.fmax(scale, PIVOT_FLOOR)
-        ratios = []
+        pivots = []
         for k in range(n):
             d = A[k, k] - sum((L[k, j] ** 2 for j in range(k)), cs.SX(0))
-            ratios.append(d / scale)
+            pivots.append(d)
             lkk = cs.sqrt(cs.fmax(d, PIVOT_FLOOR))
             L[k, k] = lkk
             for i in range(k + 1, n):
                 s = A[i, k] - sum((L[i, j] * L[k, j] for j in range(k)), cs.SX(0))
                 L[i, k] = s / lkk
         self.L = L
-        self.pivot_ratio = ratios[0] if n == 1 else cs.mmin(cs.vertcat(*ratios))
+        # min_k (d_k / scale) as (min_k d_k) / scale: one division; the same value, since
+        # rounded division by a positive scale is monotone in the numerator
+        self.pivot_ratio = (pivots[0] if n == 1 else cs.mmin(cs.vertcat(*pivots))) / scale
 
     def solve_lower(self, B: cs.SX) -> cs.SX:
         """L^-1 B by forward substitution."""
@@ -110,7 +112,9 @@ def householder_complement_with_ratio(X: cs.SX) -> tuple[cs.SX, cs.SX]:
     scale-aware measure as ``Cholesky.pivot_ratio``; 0 for a rank-deficient X).
 
     Householder QR of X without column pivoting (backward stable for full column rank); the
-    reflector signs follow the pivot's sign to avoid cancellation. The last n - m columns of
+    reflector signs follow the pivot's sign to avoid cancellation. Each reflection is applied
+    as X - (v 2 / v^T v)(v^T X), the scale on v's entries rather than on the product's
+    (panda_rod complement 256 -> 222 SX operations). The last n - m columns of
     Q = H_1 ... H_m span the Euclidean orthogonal complement of range(X), i.e. X^T Q_2 = 0.
     """
     n, m = X.shape
@@ -125,13 +129,13 @@ def householder_complement_with_ratio(X: cs.SX) -> tuple[cs.SX, cs.SX]:
         v = cs.SX(x)
         v[0] = x[0] + sign * alpha
         vv = cs.fmax(cs.dot(v, v), PIVOT_FLOOR)
-        R[k:, :] = R[k:, :] - cs.mtimes(v, cs.mtimes(v.T, R[k:, :])) * (2 / vv)
+        R[k:, :] = R[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, R[k:, :]))
         reflectors.append((k, v, vv))
     Q2 = cs.SX.zeros(n, n - m)
     for c in range(n - m):
         Q2[m + c, c] = 1
     for k, v, vv in reversed(reflectors):
-        Q2[k:, :] = Q2[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Q2[k:, :])) * (2 / vv)
+        Q2[k:, :] = Q2[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, Q2[k:, :]))
     scale = cs.SX(PIVOT_FLOOR)
     for j in range(m):
         scale = cs.fmax(scale, cs.dot(X[:, j], X[:, j]))
@@ -160,7 +164,7 @@ class HouseholderQR:
             v = cs.SX(x)
             v[0] = x[0] + sign * alpha
             vv = cs.fmax(cs.dot(v, v), PIVOT_FLOOR)
-            R[k:, :] = R[k:, :] - cs.mtimes(v, cs.mtimes(v.T, R[k:, :])) * (2 / vv)
+            R[k:, :] = R[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, R[k:, :]))
             self.reflectors.append((k, v, vv))
             pivots.append(R[k, k] ** 2)
         scale = cs.SX(PIVOT_FLOOR)
@@ -177,7 +181,7 @@ class HouseholderQR:
             raise ValueError(f"HouseholderQR.solve: square X expected, got {self.n} x {self.m}")
         Y = cs.SX(B)
         for k, v, vv in self.reflectors:
-            Y[k:, :] = Y[k:, :] - cs.mtimes(v, cs.mtimes(v.T, Y[k:, :])) * (2 / vv)
+            Y[k:, :] = Y[k:, :] - cs.mtimes(v * (2 / vv), cs.mtimes(v.T, Y[k:, :]))
         R, n = self.R, self.n
         X = cs.SX.zeros(n, B.shape[1])
         for c in range(B.shape[1]):
@@ -188,13 +192,24 @@ class HouseholderQR:
         return X
 
 
-def orthogonality(X: cs.SX, Y: cs.SX, tolerance: float) -> cs.SX:
+def orthogonality(X: cs.SX, Y: cs.SX, tolerance: float, unit_y: bool = False) -> cs.SX:
     """tolerance - max_ij |X_i^T Y_j| / (|X_i| |Y_j|): > 0 iff every column of X pairs to
     zero with every column of Y within ``tolerance`` (the cosine of each pair; N^T T = 0 of
     000 (3), S1^T T2 = 0 of 004 Sec. 5). Invariant under a scaling of any column; a zero
-    column pairs to 0 (its rank is the pivots' to judge)."""
+    column pairs to 0 (its rank is the pivots' to judge).
+
+    ``unit_y``: Y's columns have unit norm by construction (``householder_complement``'s
+    orthonormal basis, to rounding), so |Y_j| = 1 is not recomputed and each column of X is
+    divided once, after the maximum over j: tolerance - max_i (max_j |X_i^T Y_j|) / |X_i|
+    (tick_000, panda_rod: 170 -> 104 SX operations)."""
     worst = cs.SX(0)
     for i in range(X.shape[1]):
+        if unit_y:
+            row = cs.SX(0)
+            for j in range(Y.shape[1]):
+                row = cs.fmax(row, cs.fabs(cs.dot(X[:, i], Y[:, j])))
+            worst = cs.fmax(worst, row / cs.fmax(cs.norm_2(X[:, i]), PIVOT_FLOOR))
+            continue
         for j in range(Y.shape[1]):
             norms = cs.fmax(cs.norm_2(X[:, i]) * cs.norm_2(Y[:, j]), PIVOT_FLOOR)
             worst = cs.fmax(worst, cs.fabs(cs.dot(X[:, i], Y[:, j])) / norms)

@@ -28,11 +28,11 @@
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
  * measured at generation with gcc 12.2.0 -O2:
- *   jaco_sphere_dynamics_eval                <= 1232 bytes
+ *   jaco_sphere_dynamics_eval                <= 1184 bytes
  *   jaco_sphere_surface_eval                 <= 176 bytes
- *   jaco_sphere_surface_coordinates_eval     <= 800 bytes
- *   jaco_sphere_surface_dynamics_eval        <= 2320 bytes
- *   jaco_sphere_cole_control_eval            <= 2720 bytes
+ *   jaco_sphere_surface_coordinates_eval     <= 816 bytes
+ *   jaco_sphere_surface_dynamics_eval        <= 2352 bytes
+ *   jaco_sphere_cole_control_eval            <= 2816 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see JACO_SPHERE_STATUS_* below. A refusal takes precedence over a
@@ -163,7 +163,7 @@ int jaco_sphere_q_from_angles(const casadi_real* angles, casadi_real* q);
 int jaco_sphere_angles_from_q(const casadi_real* q, casadi_real* angles);
 
 /* ==== jaco_sphere_dynamics(q, q_dot) -> (M, h, g, oMf, J, J_dot_q_dot) ====
- * Derived in hybridgen.derive.robot. Stack: <= 1232 bytes.
+ * Derived in hybridgen.derive.robot. Stack: <= 1184 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -215,7 +215,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[2];
   casadi_real* res[6];
   casadi_int iw[1];
-  casadi_real w[180];
+  casadi_real w[151];
 } jaco_sphere_dynamics_workspace;
 /* Evaluate once; returns a JACO_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -293,7 +293,7 @@ int jaco_sphere_surface_eval_batch(long n, const jaco_sphere_surface_in* in, jac
 size_t jaco_sphere_surface_sizeof(int which);
 
 /* ==== jaco_sphere_surface_coordinates(q, q_dot) -> (u, u_dot, X, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 800 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 816 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -355,7 +355,7 @@ int jaco_sphere_surface_coordinates_eval_batch(long n, const jaco_sphere_surface
 size_t jaco_sphere_surface_coordinates_sizeof(int which);
 
 /* ==== jaco_sphere_surface_dynamics(q, q_dot, u, u_dot, tau) -> (H, N_cal, u_ddot, lambda, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2320 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2352 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -412,7 +412,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[5];
   casadi_real* res[5];
   casadi_int iw[1];
-  casadi_real w[309];
+  casadi_real w[320];
 } jaco_sphere_surface_dynamics_workspace;
 /* Evaluate once; returns a JACO_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -430,7 +430,7 @@ int jaco_sphere_surface_dynamics_eval_batch(long n, const jaco_sphere_surface_dy
 size_t jaco_sphere_surface_dynamics_sizeof(int which);
 
 /* ==== jaco_sphere_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, lambda_d_unilateral) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2720 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2816 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -550,7 +550,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[12];
   casadi_real* res[12];
   casadi_int iw[1];
-  casadi_real w[311];
+  casadi_real w[328];
 } jaco_sphere_cole_control_workspace;
 /* Evaluate once; returns a JACO_SPHERE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
