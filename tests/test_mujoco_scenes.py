@@ -101,8 +101,10 @@ def test_push_with_friction_recorded(panda_push):
     """mu = 0.3 (documented failure): MuJoCo's soft contact drops the sliding sphere tip in
     5-20 % of the ticks under every controller (measured 9-11 %), and the generated controller
     misses 15 N by 2-5 N (measured 3.1-3.2 N) where the impedance baseline misses by 0.6 N and
-    the OSC by 2.0 N: worse than the better baseline. Its path error (S1 coordinates) stays
-    within 10 mm (measured 3.9 mean, 7.5 mm max; the impedance's 2.1 / 3.7 mm)."""
+    the OSC by 2.0 N: worse than the better baseline. Its path error (S1 coordinates less
+    the plate's acceleration by (15)) stays within 15 mm (measured 6.5 mean, 11.8 mm max; 3.9 /
+    7.5 mm without the feed-forward, whose (15) has no friction term; the impedance's
+    2.1 / 3.7 mm)."""
     f = {c: r.figures for c, r in _runs(panda_push, 0.3).items()}
     for c in ms.CONTROLLERS:
         assert 0.05 < f[c]["contact_loss"] < 0.2, (c, f[c])
@@ -110,7 +112,7 @@ def test_push_with_friction_recorded(panda_push):
         assert 2.0 < f[c]["force_error_mean"] < 5.0, (c, f[c])
         assert f[c]["force_error_mean"] > 2 * f["impedance"]["force_error_mean"], f
     assert f["impedance"]["force_error_mean"] < 1.0, f["impedance"]
-    assert f["generated_s1"]["path_error_max"] < 1e-2, f["generated_s1"]
+    assert f["generated_s1"]["path_error_max"] < 1.5e-2, f["generated_s1"]
 
 
 def test_bad_input(panda_push):

@@ -186,6 +186,17 @@ def rod_scenario(
     return log
 
 
+def plate_acceleration(out: dict[str, np.ndarray], u_f: np.ndarray,
+                       alpha: np.ndarray) -> np.ndarray:
+    """S2 a2 (6) for the next sample's motion command, a2 = Phi22^r (u_f - f2^c) by 004's
+    (15) with the force sensor's alpha (r2, N) for f2^c: ``out`` a sample's
+    ``unknown_env_control`` outputs (S2 6 x r2, Phi_22_r r2 x r2), ``u_f`` (r2, N) its force
+    command (docs/004 "Closed loop")."""
+    S2 = np.reshape(out["S2"], (6, -1))
+    Phi_22 = np.reshape(out["Phi_22_r"], (S2.shape[1], S2.shape[1]))
+    return S2 @ (Phi_22 @ (np.asarray(u_f) - np.asarray(alpha)))
+
+
 def push_scenario(
     module: GeneratedModule,
     task: Task,
@@ -262,7 +273,7 @@ def push_scenario(
         combined = f2_c + np.linalg.solve(Phi_22, a2)
         ff = feedforward
         if plate_feedforward:  # a2 by (15) from the sensor's alpha = f2^c, for the next sample
-            feedforward = out["S2"].reshape(6, -1) @ (Phi_22 @ (u_f - dyn.alpha[:1]))
+            feedforward = plate_acceleration(out, u_f, dyn.alpha[:1])
         e_t = e[:3] - normal * (normal @ e[:3])
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),

@@ -16,8 +16,11 @@ ramps to ``F_PUSH`` over ``RAMP`` s while the tip slides ``AMP`` sin(``W`` t) al
   T2 = N from ``contact`` (v_e = 0: the plate's motion unknown),
   u_m = T1^T (a_d + k_v (v_d - theta) + k_p e), u_f = f_d + 2 s^-1 * integral of
   (f_d - alpha), alpha = n . (the MuJoCo wrench's force), tau_0 = -5 q_dot;
-- ``generated_s1``: the same with u_m the S1 coordinates of the motion command
-  (least squares, S1 a1 = a_cmd; what ``push_scenario`` runs now) instead of T1^T a_cmd:
+- ``generated_s1``: the same with u_m the S1 coordinates of the motion command less the
+  last tick's plate acceleration, S1 u_m = a_cmd - S2 a2 by least squares with
+  a2 = Phi22^r (u_f - alpha) by (15) from that tick's S2, Phi22^r, u_f and the alpha
+  measured over the step since (``contact.plate_acceleration``; what ``push_scenario`` runs
+  now) instead of T1^T a_cmd:
   T1 is S1's dual in (13)'s metric, so
   T1^T also reads the pose error along n (the plate's deflection, which the motion channel
   cannot remove) into the motion channel;
@@ -101,6 +104,7 @@ from ..simulation.mujoco_plant import (
     set_contact,
 )
 from .common import Log, reference_configuration
+from .contact import plate_acceleration
 from .mujoco_contact import (
     DT,
     FORCE_KI,
@@ -327,6 +331,7 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
     slide /= np.linalg.norm(slide)
     zeros6 = np.zeros(6)
     integral = 0.0
+    last: list[tuple[dict[str, np.ndarray], np.ndarray]] = []  # the previous tick's (out, u_f)
 
     def desired(t: float, p: np.ndarray) -> Sample:
         sn, cn = np.sin(W * t), np.cos(W * t)
@@ -341,15 +346,21 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
         S1, T2 = c["T"], c["N"].reshape(6, -1)
         a_cmd = s.a_d + K_V * (s.v_d - c["theta"]) + K_P * e
-        integral += DT * (s.f_d - float(n @ f_meas[:3]))
-        probe = module["unknown_env_control"](
-            q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
-            tau_0=np.zeros(robot.nv))
-        u_m = (probe["T1"].T @ a_cmd if controller == "generated"
-               else np.linalg.lstsq(S1, a_cmd, rcond=None)[0])
-        return module["unknown_env_control"](
-            q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m,
-            u_f=np.array([s.f_d + PUSH_FORCE_GAIN * integral]), tau_0=-TAU_0 * x.v)["tau"]
+        alpha = np.array([float(n @ f_meas[:3])])  # the force over the last step
+        integral += DT * (s.f_d - alpha[0])
+        u_f = np.array([s.f_d + PUSH_FORCE_GAIN * integral])
+        if controller == "generated":
+            probe = module["unknown_env_control"](
+                q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
+                tau_0=np.zeros(robot.nv))
+            u_m = probe["T1"].T @ a_cmd
+        else:  # S1^+ (a_cmd - S2 a2), a2 the last tick's by (15) from the measured alpha
+            feedforward = plate_acceleration(*last[-1], alpha) if last else zeros6
+            u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
+        out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
+                                            tau_0=-TAU_0 * x.v)
+        last[:] = [(out, u_f)]
+        return out["tau"]
 
     return _run(plant, task, controller, desired, generated, duration, scene,
                 lambda: {"plate": float(plant.data.qpos[slide_adr])})
