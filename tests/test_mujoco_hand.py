@@ -1,6 +1,7 @@
 """Paper 001's hand (tasks/hand_pen.toml) on MuJoCo (runtime/scenarios/mujoco_hand.py): three
 fingers hold the pen by friction and press its tip on the plane while it starts the figure 8;
-the generated hand_control against per-fingertip OSC and impedance baselines, 1.5 s runs."""
+the generated hand_control, with and without the tip's measured friction compensated, against
+per-fingertip OSC and impedance baselines, at mu = 0 and 0.3 at the pen tip, 1.5 s runs."""
 
 from __future__ import annotations
 
@@ -55,6 +56,43 @@ def test_generated_force_error_below_the_fingertip_baselines(frictionless):
         assert f[base]["fingertip_loss"] == 0 and f[base]["slip_max"] < 3e-4
         assert f["generated"]["force_error_mean"] < f[base]["force_error_mean"]
         assert f[base]["path_error_mean"] < 2e-3
+
+
+@pytest.fixture(scope="module")
+def tip_friction(hand_pen):
+    module, task = hand_pen
+    return {c: mh.hand(module, task, c, 0.3, 1.5).figures for c in mh.CONTROLLERS}
+
+
+def test_friction_compensation_leaves_the_frictionless_law_unchanged(frictionless):
+    """mu = 0 at the pen tip: no tangential force (4e-17 N, MuJoCo's rounding), so (F1)'s f_w
+    and (F2)'s extra margin vanish and generated_friction runs hand_control's ticks (measured:
+    the same figures to 1e-9)."""
+    f = frictionless
+    assert f["generated"]["friction_mean"] < 1e-12
+    for key in ("force_error_mean", "path_error_mean", "orientation_error_max", "slip_max"):
+        assert f["generated_friction"][key] == pytest.approx(f["generated"][key], rel=1e-9)
+
+
+def test_tip_friction_compensated_beats_the_fingertip_baselines(tip_friction):
+    """mu = 0.3 at the pen tip: hand_control alone leaves the tip stuck (its mean tangential
+    force 0.032 N, below mu lambda_d = 0.15 N: the law pushes the tip with its 20 g pen's
+    inertia only) and the pen pivots on it (measured 15.6 mm, 11.6 degrees); with the measured
+    friction added to the object wrench (F1) and the squeeze's room for it (F2) the tip slides
+    (0.149 N) and the force, path and tilt errors are below both baselines' (measured 5.3 mN,
+    2.08 mm, 1.85 degrees; OSC 96 mN, 2.51 mm, 2.14 degrees; impedance 39 mN, 4.81 mm, 4.29
+    degrees), the grasp kept (0.11 mm of slip)."""
+    f = tip_friction
+    mu_lambda = 0.3 * mh.PEN_FORCE
+    assert f["generated"]["friction_mean"] < 0.5 * mu_lambda
+    assert f["generated"]["path_error_mean"] > 5e-3
+    comp = f["generated_friction"]
+    assert comp["time"] == pytest.approx(1.5) and comp["refusals"] == 0
+    assert comp["fingertip_loss"] == 0 and comp["contact_loss"] == 0
+    assert comp["slip_max"] < 3e-4 and comp["friction_mean"] > 0.9 * mu_lambda
+    for base in ("osc", "impedance"):
+        for key in ("force_error_mean", "path_error_mean", "orientation_error_max"):
+            assert comp[key] < f[base][key], (base, key, comp, f[base])
 
 
 def test_bad_input(hand_pen):

@@ -19,6 +19,12 @@ the figure 8 (u_d of ``pen_figure8`` from MOVE; at rest before). Controllers (``
   the squeeze chosen for the friction ``margin`` at ``FINGER_MU``), f_meas the MuJoCo wrench
   of the pen tip on the plane at p_o (the manifest's convention), k_p = 100 s^-2, k_v = 20 s^-1,
   k_f = 5 s^-1 (the demo's);
+- ``generated_friction``: the same law with the tip's measured friction added to the object
+  wrench it inverts (docs/real-contact.md, "The hand pressing the pen", (F1)-(F2)): f_t =
+  (1 - n n^T) f the tangential part of f_meas, w_fr = [f_t; r_o x f_t] its wrench at the
+  centre of mass (r_o = p_o - x_o from the law's own ``grasp`` measurement), f_w = G^+ w_fr
+  and tau + J^T f_w (the generated law unchanged), the law's friction margin raised by
+  sqrt(1 + mu^2) max_i |f_w,i| so that its squeeze keeps ``MARGIN`` with f_w added;
 - ``osc``: each fingertip its own operational-space law from Pinocchio (Lambda_i = (J_i M^-1
   J_i^T)^-1): the fingertip's desired point on the desired pen pose, gains ``FINGER_KP``,
   ``FINGER_KV``, the fingertips' common error along the plane normal n left out (the pen's
@@ -36,7 +42,11 @@ along n as 20 ms means against lambda_d, the tip's distance from u_d's point acr
 pen's orientation error from u_d's angles, the share of ticks without a pen-plane contact
 point; ``hand_figures`` adds the share of ticks with fewer than three fingertip contacts,
 the largest fingertip-to-contact-point distance of the rigid-grasp fit (the pen slipping in
-the fingers) and the pen's largest drop below the plane's point (m).
+the fingers), the law's own rigid-grasp residual and the means of the tip's tangential force
+and its moment about the centre of mass. Logged per tick as well:
+the tip's tangential force |f_t| (``friction``, N), its moment about the pen's centre of mass
+(``friction_moment``, N m) and the moment of the generated law's object wrench G f_c
+(``law_moment``, N m; NaN for a baseline).
 """
 
 from __future__ import annotations
@@ -73,7 +83,7 @@ from .mujoco_contact import (
 from .mujoco_scenes import MOVE, RAMP, SETTLE, SceneRun, scene_figures
 from .surfaces import HAND_REFERENCE_Q, numeric_surface, pen_figure8
 
-CONTROLLERS = ("generated", "osc", "impedance")
+CONTROLLERS = ("generated", "generated_friction", "osc", "impedance")
 TIP_RADIUS, GRIP_RADIUS, PEN_TIP_RADIUS = 0.002, 0.01, 0.001  # m
 FINGER_MU = 0.8  # fingertip friction (hand_scenario's mu, the controller's)
 PEN_FORCE = 0.5  # N: lambda_d (pen_figure8's)
@@ -232,17 +242,28 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         u_d, u_dot_d, u_ddot_d, lambda_d = _desired(trajectory, t)
         X_d = shape.phi(u_d)
         R_d = pin.rpy.rpyToMatrix(X_d[3:])
-        residual = float("nan")
-        if controller == "generated":
+        residual, law_moment = float("nan"), float("nan")
+        f_t = f_meas - n * (n @ f_meas)  # the tip's friction on the plane (measured)
+        if controller.startswith("generated"):
             try:
+                g = module["grasp"](q=x.q, q_dot=x.v)
+                G, J_hand = g["G"], g["J_hand"]
+                f_w = np.zeros(G.shape[1])
+                if controller == "generated_friction":
+                    r_o = pin.rpy.rpyToMatrix(g["X_s"][3:]) @ tool  # p_o - x_o, measured
+                    w_fr = np.concatenate([f_t, cross3(r_o, f_t)])  # (F1)
+                    f_w = np.linalg.lstsq(G, w_fr, rcond=None)[0]
+                extra = np.hypot(1.0, FINGER_MU) * max(  # (F2): the squeeze makes room for f_w
+                    float(np.linalg.norm(f_w[3 * i:3 * i + 3])) for i in range(grasp.fingers))
                 out = module["hand_control"](
                     q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
                     lambda_d=lambda_d, f_meas=wrench, z=z, k_p=np.array([k_p]),
                     k_v=np.array([k_v]), k_f=np.array([k_f]), dt=np.array([DT]),
-                    mu=np.array([FINGER_MU]), margin=np.array([MARGIN]),
+                    mu=np.array([FINGER_MU]), margin=np.array([MARGIN + extra]),
                     s_max=np.array([S_MAX]))
-                z, tau = out["z_next"], out["tau"]
+                z, tau = out["z_next"], out["tau"] + J_hand.T @ f_w
                 residual = float(out["grasp_residual"][0])
+                law_moment = float(np.linalg.norm((G @ out["f_c"])[3:]))
             except StatusError as err:
                 tau, refusals = err.kept["tau_safe"], refusals + 1
         else:
@@ -258,7 +279,9 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                 path_error=float(np.linalg.norm(e - n * (n @ e))),
                 orientation_error=float(np.linalg.norm(pin.log3(R_d @ R_pen.T))),
                 contacts=touching, fingertip_contacts=held, slip=slip,
-                grasp_residual=residual, tau=tau)
+                grasp_residual=residual, tau=tau, friction=float(np.linalg.norm(f_t)),
+                friction_moment=float(np.linalg.norm(cross3(p_o - c_pen, f_t))),
+                law_moment=law_moment)
         if not np.all(np.isfinite(tau)) or np.linalg.norm(e) > 0.05:
             break
         plant.step(tau)
@@ -317,12 +340,15 @@ def _baseline(controller: str, model: pin.Model, data: pin.Data, frames: Sequenc
 def hand_figures(log: Log, fingers: int) -> dict[str, float]:
     """After SETTLE s: the share of ticks with fewer than ``fingers`` fingertip-pen contact
     points, the largest fingertip-to-contact-point distance (the pen slipping in the fingers,
-    m, MuJoCo's), and the generated law's own rigid-grasp residual (largest, m; NaN for a
-    baseline)."""
+    m, MuJoCo's), the generated law's own rigid-grasp residual (largest, m; NaN for a
+    baseline), the mean tangential force of the tip on the plane (N) and the mean of its
+    moment about the pen's centre of mass (N m)."""
     late = log["t"] >= SETTLE
     residual = log["grasp_residual"][late]
     return {"fingertip_loss": float(np.mean(log["fingertip_contacts"][late] < fingers)),
             "slip_max": float(log["slip"][late].max()),
+            "friction_mean": float(log["friction"][late].mean()),
+            "friction_moment_mean": float(log["friction_moment"][late].mean()),
             "grasp_residual_max": float(np.nanmax(residual))
             if np.isfinite(residual).any() else float("nan")}
 
@@ -336,8 +362,8 @@ def _cell(f: dict[str, float]) -> str:
 
 
 def main() -> None:
-    """``python -m hybridgen.runtime.scenarios.mujoco_hand``: every controller at mu = 0 and
-    0.3 at the pen tip, 2 s each, printed as markdown (a few seconds)."""
+    """``python -m hybridgen.runtime.scenarios.mujoco_hand``: every controller at mu = 0, 0.3
+    and 1 at the pen tip, 2 s each, printed as markdown (about 15 s)."""
     from pathlib import Path
 
     from ...derive.task import load_task
@@ -348,7 +374,7 @@ def main() -> None:
     task = load_task(root / "tasks" / "hand_pen.toml")
     module = load(root / "generated" / "hand_pen")
     runs = [hand(module, task, c, mu, 2.0, f"mu={mu:g} at the pen tip")
-            for mu in (0.0, 0.3) for c in CONTROLLERS]
+            for mu in (0.0, 0.3, 1.0) for c in CONTROLLERS]
     print(scene_table(runs, _cell))
 
 
