@@ -102,7 +102,8 @@ def test_push_with_friction_recorded(panda_push):
     5-20 % of the ticks under every controller (measured 9-11 %), and the generated controller
     misses 15 N by 2-5 N (measured 3.1-3.2 N) where the impedance baseline misses by 0.6 N and
     the OSC by 2.0 N: worse than the better baseline. Its path error (S1 coordinates) stays
-    within 10 mm (measured 3.9 mean, 7.5 mm max; the impedance's 2.1 / 3.7 mm)."""
+    within 10 mm (measured 3.9 mean, 7.5 mm max; the impedance's 2.1 / 3.7 mm; 6.5 / 11.8 mm
+    with the (15) feed-forward, which has no friction term, so it is off on MuJoCo)."""
     f = {c: r.figures for c, r in _runs(panda_push, 0.3).items()}
     for c in ms.CONTROLLERS:
         assert 0.05 < f[c]["contact_loss"] < 0.2, (c, f[c])

@@ -188,6 +188,17 @@ def rod_scenario(
     return log
 
 
+def plate_acceleration(out: dict[str, np.ndarray], u_f: np.ndarray,
+                       alpha: np.ndarray) -> np.ndarray:
+    """S2 a2 (6) for the next sample's motion command, a2 = Phi22^r (u_f - f2^c) by 004's
+    (15) with the force sensor's alpha (r2, N) for f2^c: ``out`` a sample's
+    ``unknown_env_control`` outputs (S2 6 x r2, Phi_22_r r2 x r2), ``u_f`` (r2, N) its force
+    command (docs/004 "Closed loop")."""
+    S2 = np.reshape(out["S2"], (6, -1))
+    Phi_22 = np.reshape(out["Phi_22_r"], (S2.shape[1], S2.shape[1]))
+    return S2 @ (Phi_22 @ (np.asarray(u_f) - np.asarray(alpha)))
+
+
 def push_scenario(
     module: GeneratedModule,
     task: Task,
@@ -265,8 +276,7 @@ def push_scenario(
         combined = f2_c + np.linalg.solve(Phi_22, a2)
         ff = feedforward
         if plate_feedforward:  # a2 by (15) from the sensor's alpha = f2^c, for the next sample
-            alpha_now = np.asarray(dyn.alpha, dtype=float)
-            feedforward = out["S2"].reshape(6, -1) @ (Phi_22 @ (u_f - alpha_now))
+            feedforward = plate_acceleration(out, u_f, np.asarray(dyn.alpha, dtype=float))
         e_t = e[:3] - normal * (normal @ e[:3])
         # r = 1 (one vertex) logs scalars, r > 1 one entry per vertex
         alpha, u_f_log, combined_log = ((dyn.alpha[0], u_f[0], combined[0]) if r == 1 else
