@@ -699,3 +699,50 @@ def test_environment_inverse_inertia_of_12_must_be_psd(push_task):
         w[0] = -1e-6 * w[-1]
         with pytest.raises(InputError, match="input 'Phi_e'"):
             fn(**{**values, "Phi_e": (V * w) @ V.T})
+
+
+def test_push_with_tip_friction_a2_from_the_full_wrench():
+    """docs/004 "Friction at the tip": the light plate with Coulomb (mu = 0.3) and viscous
+    (5 N s/m) friction at the tip (``Vertex``; the controller does not know it). Under (13)
+    a^r = Phi^r (f^r - f_c) + b^r = S1 (u_m - Phi11 f1^c) + S2 Phi22 (u_f - f2^c) with
+    f_i^c = S_i^T f_c, so (15) holds with f2^c = S2^T f_c (residual < 1e-9; measured 4e-15)
+    and a2 = Phi22^r (u_f - S2^T f_c) from the sensor's wrench equals the plant's T2^T a^r
+    to 1e-9 m/s^2 (measured 2e-14 against a2 up to 4.8 m/s^2), where the normal reading's
+    Phi22^r (u_f - alpha) misses S2^T f_t (off by > 1 m/s^2; measured 3.5). The path (0.9 s,
+    tangential error after 0.5 s): feeding forward a2 alone leaves the friction's -Phi11 f1^c
+    in the motion channel (measured 4.6 mm mean); the whole Phi^r (T2 u_f - f_c)
+    (``contact_acceleration``) removes it to one sample's change, below a tenth of that
+    (measured 0.035 mm on 1.5 s runs)."""
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    module = load(ROOT / "generated" / "panda_push")
+    plate = PLATES["light soft plate"]
+    logs = {s: push_scenario(module, task, plate, duration=0.9, friction=(0.3, 5.0),
+                             plate_sensor=s) for s in ("wrench", "full")}
+    log = logs["wrench"]
+    a2 = log["a2"]
+    wrench_error = float(np.abs(log["a2_wrench"] - a2).max())
+    normal_error = float(np.abs(log["a2_normal"] - a2).max())
+    record_error("panda_push", "tip friction: a2 from the wrench against the plant's",
+                 wrench_error, len(a2))
+    assert log["force_residual"].max() < 1e-9
+    assert wrench_error < 1e-9 and np.abs(a2).max() > 1.0
+    assert normal_error > 1.0, normal_error
+    late = log["t"] >= 0.5
+    path = {s: float(lg["tangential_error"][late].mean()) for s, lg in logs.items()}
+    assert path["full"] < 0.1 * path["wrench"], path
+
+
+def test_push_friction_input_is_checked():
+    """A negative friction coefficient, a zero slip speed and an unknown plate_sensor: a
+    ValueError naming the field."""
+    from hybridgen.runtime.simulation import Vertex
+
+    for field, kwargs in (("mu", {"mu": -0.1}), ("viscous", {"viscous": -1.0}),
+                          ("slip_speed", {"slip_speed": 0.0})):
+        with pytest.raises(ValueError, match=f"Vertex.{field}"):
+            Vertex([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], **kwargs)
+    task = load_task(ROOT / "tasks" / "panda_push.toml")
+    module = load(ROOT / "generated" / "panda_push")
+    with pytest.raises(ValueError, match="plate_sensor"):
+        push_scenario(module, task, PLATES["light soft plate"], duration=0.01,
+                      plate_sensor="alpha")

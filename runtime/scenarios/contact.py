@@ -189,14 +189,33 @@ def rod_scenario(
 
 
 def plate_acceleration(out: dict[str, np.ndarray], u_f: np.ndarray,
-                       alpha: np.ndarray) -> np.ndarray:
+                       f_c: np.ndarray) -> np.ndarray:
     """S2 a2 (6) for the next sample's motion command, a2 = Phi22^r (u_f - f2^c) by 004's
-    (15) with the force sensor's alpha (r2, N) for f2^c: ``out`` a sample's
-    ``unknown_env_control`` outputs (S2 6 x r2, Phi_22_r r2 x r2), ``u_f`` (r2, N) its force
-    command (docs/004 "Closed loop")."""
+    (15) with f2^c = S2^T f_c from the force sensor's contact wrench f_c (6, N and N m, LWA at
+    the operational frame, friction included): ``out`` a sample's ``unknown_env_control``
+    outputs (S2 6 x r2, Phi_22_r r2 x r2), ``u_f`` (r2, N) its force command (docs/004
+    "Closed loop" and "Friction"). Frictionless f_c = T2 alpha and S2^T T2 = 1 give
+    f2^c = alpha; with friction f_t the wrench's S2^T f_t is friction's push along n through
+    Phi^r's coupling, which f_c = T2 alpha (the normal reading only) misses."""
     S2 = np.reshape(out["S2"], (6, -1))
     Phi_22 = np.reshape(out["Phi_22_r"], (S2.shape[1], S2.shape[1]))
-    return S2 @ (Phi_22 @ (np.asarray(u_f) - np.asarray(alpha)))
+    return S2 @ (Phi_22 @ (np.asarray(u_f) - S2.T @ np.asarray(f_c)))
+
+
+def contact_acceleration(out: dict[str, np.ndarray], T2: np.ndarray, u_f: np.ndarray,
+                         f_c: np.ndarray) -> np.ndarray:
+    """Phi^r (T2 u_f - f_c) (6, m/s^2 and rad/s^2): the part of a^r = Phi^r (f^r - f_c) + b^r
+    (004 (1) under (13)) that u_m does not set, S2 Phi22^r (u_f - S2^T f_c) - S1 Phi11^r
+    S1^T f_c in the special basis (Phi^r = S1 Phi11 S1^T + S2 Phi22 S2^T): the plate's a2
+    along S2 and the friction's f1^c = S1^T f_c along S1. ``out`` a sample's
+    ``unknown_env_control`` outputs (Phi_r 6 x 6), T2 (6 x r2), u_f (r2, N), f_c the
+    sensor's contact wrench (6, N and N m, LWA at the frame)."""
+    Phi_r = np.reshape(out["Phi_r"], (6, 6))
+    return Phi_r @ (np.reshape(T2, (6, -1)) @ np.asarray(u_f) - np.asarray(f_c))
+
+
+PLATE_SENSORS = ("wrench", "normal", "full")  # plate_acceleration on f_c or T2 alpha, or
+# contact_acceleration on f_c
 
 
 def push_scenario(
@@ -211,6 +230,8 @@ def push_scenario(
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     q0: np.ndarray | None = None,
     plate_feedforward: bool = True,
+    plate_sensor: str = "wrench",
+    friction: tuple[float, float] = (0.0, 0.0),
 ) -> Log:
     """Run 004's task: the task's r vertices (panda_push: one, the tool tip; an edge: two) on a
     plate with unknown mass-spring-damper dynamics; the tip slides on the plate and turns, the
@@ -219,18 +240,26 @@ def push_scenario(
     acceleration along the constraint, S1 u_m = a_cmd - S2 a2 by least squares (S1 u_m is the
     orthogonal projection on the freedoms, so the plate's deflection along the normal, which the
     force channel must allow, never enters; S2 a2 the previous sample's, a2 = Phi22^r (u_f -
-    f2^c) by (15) from the force sensor's alpha and that sample's S2, Phi22^r, u_f; docs/004
-    "Closed loop"; without ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration
-    reaches the path through S1^T S2 a2); u_f the environment-independent force f2^c +
+    f2^c) by (15) with f2^c = S2^T f_c from the sensor's contact wrench f_c
+    (``plate_sensor`` "wrench"; "normal": from T2 alpha, its normal reading only, which misses
+    the friction's share) and that sample's S2, Phi22^r, u_f; docs/004 "Closed loop"; without
+    ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration reaches the path through
+    S1^T S2 a2); ``friction`` (Coulomb mu, viscous N s/m) at every vertex of the plant
+    (``Vertex``; the controller does not know it); u_f the environment-independent force f2^c +
     (Phi22^r)^-1 a2^r (feed-forward target plus integral action on the measured contact force,
     per vertex: u_f has r entries, each ``u_f_target``). Logged: the motion channel's error
     |Pi e| (Pi the orthogonal projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T
     a_cmd would drive to zero), tangential tracking error, contact force, plate motion, the
     residuals of (14) and (15), the controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``),
-    the frame's acceleration a^r, the fed-forward S2 a2 (``feedforward``), the plant's state
+    the frame's acceleration a^r, the fed-forward S2 a2 (``feedforward``), the tip's a2 = T2^T
+    a^r (``a2``) and its estimates from the wrench and from alpha (``a2_wrench``,
+    ``a2_normal``: Phi22^r (u_f - f2^c) with f2^c = S2^T f_c or alpha), the plant's state
     (q, v, y, y_dot) and held torque, the desired pose, velocity and acceleration and the force
     integral."""
-    vertices = vertices_of(task)
+    if plate_sensor not in PLATE_SENSORS:
+        raise ValueError(f"plate_sensor must be one of {PLATE_SENSORS}, got {plate_sensor!r}")
+    vertices = [Vertex(v.position, v.normal, v.release_time, *friction)
+                for v in vertices_of(task)]
     contact = task.contact
     assert contact is not None and contact.normals is not None
     state0 = start_state(task, q0, environment)
@@ -275,8 +304,13 @@ def push_scenario(
         Phi_22 = np.reshape(out["Phi_22_r"], (a2.size, a2.size))
         combined = f2_c + np.linalg.solve(Phi_22, a2)
         ff = feedforward
-        if plate_feedforward:  # a2 by (15) from the sensor's alpha = f2^c, for the next sample
-            feedforward = plate_acceleration(out, u_f, np.asarray(dyn.alpha, dtype=float))
+        alpha_now = np.asarray(dyn.alpha, dtype=float)
+        sensed = {"wrench": dyn.f_c, "normal": T2 @ alpha_now}
+        a2_hat = {k: Phi_22 @ (u_f - out["S2"].reshape(6, -1).T @ f) for k, f in sensed.items()}
+        if plate_feedforward and plate_sensor == "full":
+            feedforward = contact_acceleration(out, T2, u_f, dyn.f_c)
+        elif plate_feedforward:  # a2 by (15) from the sensor, for the next sample
+            feedforward = plate_acceleration(out, u_f, sensed[plate_sensor])
         e_t = e[:3] - normal * (normal @ e[:3])
         # r = 1 (one vertex) logs scalars, r > 1 one entry per vertex
         alpha, u_f_log, combined_log = ((dyn.alpha[0], u_f[0], combined[0]) if r == 1 else
@@ -285,7 +319,8 @@ def push_scenario(
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
                 t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r, feedforward=ff,
                 orientation_error=np.linalg.norm(e[3:]), alpha=alpha, u_f=u_f_log, s=x.y[0],
-                combined=combined_log,
+                combined=combined_log, a2=a2, a2_wrench=a2_hat["wrench"],
+                a2_normal=a2_hat["normal"],
                 motion_residual=relative(a1, u_m),
                 force_residual=relative(combined, u_f), **_plant_record(x, out["tau"]),
                 p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d, integral=integral)

@@ -104,7 +104,7 @@ from ..simulation.mujoco_plant import (
     set_contact,
 )
 from .common import Log, reference_configuration
-from .contact import plate_acceleration
+from .contact import PLATE_SENSORS, contact_acceleration, plate_acceleration
 from .mujoco_contact import (
     DT,
     FORCE_KI,
@@ -311,11 +311,14 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
 
 def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
          stiff: bool = False, duration: float = 1.5, scene: str = "",
-         plate_feedforward: bool = False) -> SceneRun:
+         plate_feedforward: bool = False, plate_sensor: str = "wrench") -> SceneRun:
     """004's push on MuJoCo (module docstring): ``controller`` one of CONTROLLERS, friction
     ``mu``, ``duration`` s at 1 kHz from rest at the task robot's reference configuration;
-    ``plate_feedforward``: ``generated_s1`` subtracts the last tick's S2 a2 by (15) (off by
-    default here: with friction (15)'s estimate is worse than none, docs/mujoco.md)."""
+    ``plate_feedforward``: ``generated_s1`` subtracts the last tick's S2 a2 by (15), f2^c =
+    S2^T f_meas from the MuJoCo wrench (``plate_sensor`` "wrench") or from its normal part
+    T2 alpha ("normal"; ``contact.plate_acceleration``; docs/mujoco.md)."""
+    if plate_sensor not in PLATE_SENSORS:
+        raise ValueError(f"plate_sensor must be one of {PLATE_SENSORS}, got {plate_sensor!r}")
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     contact = task.contact
@@ -357,9 +360,14 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                 q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=np.zeros(S1.shape[1]), u_f=np.zeros(1),
                 tau_0=np.zeros(robot.nv))
             u_m = probe["T1"].T @ a_cmd
-        else:  # S1^+ (a_cmd - S2 a2), a2 the last tick's by (15) from the measured alpha
-            feedforward = (plate_acceleration(*last[-1], alpha) if last and plate_feedforward
-                           else zeros6)
+        else:  # S1^+ (a_cmd - S2 a2), a2 the last tick's by (15) from the measured wrench
+            sensed = T2 @ alpha if plate_sensor == "normal" else f_meas
+            if not (last and plate_feedforward):
+                feedforward = zeros6
+            elif plate_sensor == "full":
+                feedforward = contact_acceleration(last[-1][0], T2, last[-1][1], f_meas)
+            else:
+                feedforward = plate_acceleration(*last[-1], sensed)
             u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
         out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
                                             tau_0=-TAU_0 * x.v)

@@ -1,4 +1,5 @@
-"""A robot in frictionless contact with an environment body (papers 000 and 004).
+"""A robot in contact with an environment body (papers 000 and 004), frictionless unless a
+vertex has friction.
 
 The robot (a Pinocchio model, payload included) touches one environment body through
 face-vertex contacts (``Vertex``: a vertex fixed to the operational frame on a face fixed to
@@ -17,6 +18,14 @@ g: gaps; Baumgarte stabilisation with natural frequency w_b on the integrated tr
 ``solve(..., stabilize=False)`` gives the exact instantaneous dynamics for checks).
 alpha_i >= 0 is the force the robot applies to face i along n_i. A vertex can be released at
 ``release_time`` (the face is withdrawn).
+
+A vertex with friction (``Vertex.mu``, ``Vertex.viscous``) applies, besides alpha_i n_i, the
+tangential force alpha_i mu_i t_i + c_i v_t,i along its slip v_t,i (the vertex's velocity
+relative to the face, less its part along n_i; t_i = v_t,i / sqrt(|v_t,i|^2 + v_s^2), a
+Coulomb law regularised below the slip speed v_s = ``Vertex.slip_speed``): linear in alpha
+at a given state, so the KKT system keeps its form with n_i^T Jc_i replaced by
+(n_i + mu_i t_i)^T Jc_i in the force columns (the constraint rows stay along n_i) and
+c_i Jc_i^T v_t,i moved to the right-hand side; f_c then holds the friction too.
 
 ``FrameContactPlant`` is the contact of 000 given by its wrench basis N (6 x r) at the
 operational frame, fixed in the tool or in the world: the velocity constraint N(q)^T theta = 0
@@ -44,11 +53,22 @@ from .integrator import State
 class Vertex:
     """A vertex at ``position`` (operational-frame coordinates, m) on a face with unit
     ``normal`` (world axes, the direction in which the robot pushes); released at
-    ``release_time`` (s)."""
+    ``release_time`` (s); friction along its slip (module docstring): Coulomb ``mu`` (-),
+    regularised below ``slip_speed`` (m/s), and ``viscous`` (N s/m)."""
 
     position: Sequence[float] | np.ndarray
     normal: Sequence[float] | np.ndarray
     release_time: float = float("inf")
+    mu: float = 0.0
+    viscous: float = 0.0
+    slip_speed: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name in ("mu", "viscous"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"Vertex.{name} must be >= 0, got {getattr(self, name)}")
+        if not self.slip_speed > 0.0:
+            raise ValueError(f"Vertex.slip_speed must be > 0, got {self.slip_speed}")
 
 
 class Environment(Protocol):
@@ -121,8 +141,8 @@ class TranslatingEnvironment:
 class ContactDynamics:
     """Instantaneous constrained dynamics: q_ddot (nv), s_ddot (ne), contact force magnitudes
     alpha (N, one per vertex, 0 when released), the contact wrench f_c (6, LWA at the
-    operational frame) and the frame's classical acceleration theta_dot = J q_ddot +
-    J_dot q_dot (6)."""
+    operational frame; the vertices' friction included) and the frame's classical
+    acceleration theta_dot = J q_ddot + J_dot q_dot (6)."""
 
     q_ddot: np.ndarray
     s_ddot: np.ndarray
@@ -196,25 +216,37 @@ class ContactPlant:
         Jn = np.zeros((r, nv))
         drift = np.zeros(r)
         W = np.zeros((r, ne))
+        directions = np.zeros((r, 3))  # n_i + mu_i t_i: the force per unit alpha_i
+        viscous = np.zeros((r, 3))  # c_i v_t,i
+        Jf = np.zeros((r, nv))
+        tau_viscous = np.zeros(nv)
         for row, i in enumerate(active):
-            fid, n = self.vertex_ids[i], self.normals[i]
+            fid, n, vertex = self.vertex_ids[i], self.normals[i], self.vertices[i]
             Jc = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
             ac = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
             Jn[row] = n @ Jc
             drift[row] = n @ ac.linear
             W[row] = n @ self.D
+            slip = Jc @ v - (self.D @ x.y_dot if env else 0.0)  # relative to the face
+            slip = slip - n * (n @ slip)
+            directions[row] = n + vertex.mu * slip / np.hypot(np.linalg.norm(slip),
+                                                               vertex.slip_speed)
+            viscous[row] = vertex.viscous * slip
+            Jf[row] = directions[row] @ Jc
+            tau_viscous += Jc.T @ viscous[row]
         size = nv + ne + r
         K = np.zeros((size, size))
         rhs = np.zeros(size)
         K[:nv, :nv] = data.M
-        K[:nv, nv + ne:] = Jn.T
+        K[:nv, nv + ne:] = Jf.T
         K[nv + ne:, :nv] = Jn
-        rhs[:nv] = tau - data.nle
+        rhs[:nv] = tau - data.nle - tau_viscous
         if env:
             K[nv:nv + ne, nv:nv + ne] = env.mass_matrix()
-            K[nv:nv + ne, nv + ne:] = -W.T
+            K[nv:nv + ne, nv + ne:] = -(directions @ self.D).T
             K[nv + ne:, nv:nv + ne] = -W
-            rhs[nv:nv + ne] = env.generalized_force(t, x.y, x.y_dot)
+            rhs[nv:nv + ne] = (env.generalized_force(t, x.y, x.y_dot)
+                               + self.D.T @ viscous.sum(axis=0))
         rhs[nv + ne:] = -drift
         if stabilize and r:
             g = np.array([self._separation(x, i) for i in active])
@@ -225,9 +257,10 @@ class ContactPlant:
         alpha[active] = sol[nv + ne:]
         o = data.oMf[self.frame_id].translation
         f_c = np.zeros(6)
-        for i in active:
+        for row, i in enumerate(active):
             arm = data.oMf[self.vertex_ids[i]].translation - o
-            f_c += alpha[i] * np.concatenate([self.normals[i], np.cross(arm, self.normals[i])])
+            force = alpha[i] * directions[row] + viscous[row]
+            f_c += np.concatenate([force, np.cross(arm, force)])
         J = pin.getFrameJacobian(model, data, self.frame_id, pin.LOCAL_WORLD_ALIGNED)
         a0 = pin.getFrameClassicalAcceleration(model, data, self.frame_id,
                                                pin.LOCAL_WORLD_ALIGNED).vector
