@@ -98,12 +98,16 @@ def test_frictionless_push_holds_the_force_on_the_sprung_plate(panda_push):
 
 
 def test_push_with_friction_recorded(panda_push):
-    """mu = 0.3 (documented failure): MuJoCo's soft contact drops the sliding sphere tip in
-    5-20 % of the ticks under every controller (measured 9-11 %), and the generated controller
-    misses 15 N by 2-5 N (measured 3.1-3.2 N) where the impedance baseline misses by 0.6 N and
-    the OSC by 2.0 N: worse than the better baseline. Its path error (S1 coordinates) stays
-    within 10 mm (measured 3.9 mean, 7.5 mm max; the impedance's 2.1 / 3.7 mm; 6.5 / 11.8 mm
-    with the (15) feed-forward, which has no friction term, so it is off on MuJoCo)."""
+    """mu = 0.3: MuJoCo's soft contact drops the sliding sphere tip in 5-20 % of the ticks
+    under every controller (measured 9-13 %), and the generated controller misses 15 N by
+    2-5 N (measured 3.0-3.3 N) where the impedance baseline misses by 0.6 N and the OSC by
+    2.0 N: worse than the better baseline (documented failure). The path (S1 coordinates):
+    with the last tick's Phi^r (T2 u_f - f_meas) fed forward (docs/004 "Friction at the
+    tip": the plate's a2 and the friction's -Phi11 f1^c, from the MuJoCo wrench) within 1 mm
+    (measured 0.14 mean, 0.4 mm max), below both baselines' (impedance 2.1 / 3.7 mm) and
+    below a tenth of the run without it (measured 3.9 / 7.4 mm: the friction's Phi11 f1^c in
+    the motion channel)."""
+    task, module = panda_push
     f = {c: r.figures for c, r in _runs(panda_push, 0.3).items()}
     for c in ms.CONTROLLERS:
         assert 0.05 < f[c]["contact_loss"] < 0.2, (c, f[c])
@@ -111,7 +115,13 @@ def test_push_with_friction_recorded(panda_push):
         assert 2.0 < f[c]["force_error_mean"] < 5.0, (c, f[c])
         assert f[c]["force_error_mean"] > 2 * f["impedance"]["force_error_mean"], f
     assert f["impedance"]["force_error_mean"] < 1.0, f["impedance"]
-    assert f["generated_s1"]["path_error_max"] < 1e-2, f["generated_s1"]
+    fed = f["generated_s1"]
+    assert fed["path_error_max"] < 1e-3, fed
+    assert fed["path_error_mean"] < min(f["osc"]["path_error_mean"],
+                                        f["impedance"]["path_error_mean"]), f
+    unfed = ms.push(module, task, "generated_s1", 0.3, False, HORIZON,
+                    plate_feedforward=False).figures
+    assert fed["path_error_mean"] < 0.1 * unfed["path_error_mean"], (fed, unfed)
 
 
 def test_bad_input(panda_push):
@@ -120,6 +130,8 @@ def test_bad_input(panda_push):
         ms.push(module, task, "pid", duration=0.01)
     with pytest.raises(ValueError, match="face-vertex"):
         ms.push(module, load_task(ROOT / "tasks" / "panda_plane.toml"), "osc", duration=0.01)
+    with pytest.raises(ValueError, match="plate_sensor"):
+        ms.push(module, task, "generated_s1", duration=0.01, plate_sensor="alpha")
 
 
 @pytest.fixture(scope="module")

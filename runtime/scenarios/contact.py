@@ -230,7 +230,7 @@ def push_scenario(
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     q0: np.ndarray | None = None,
     plate_feedforward: bool = True,
-    plate_sensor: str = "wrench",
+    plate_sensor: str = "full",
     friction: tuple[float, float] = (0.0, 0.0),
 ) -> Log:
     """Run 004's task: the task's r vertices (panda_push: one, the tool tip; an edge: two) on a
@@ -242,7 +242,9 @@ def push_scenario(
     force channel must allow, never enters; S2 a2 the previous sample's, a2 = Phi22^r (u_f -
     f2^c) by (15) with f2^c = S2^T f_c from the sensor's contact wrench f_c
     (``plate_sensor`` "wrench"; "normal": from T2 alpha, its normal reading only, which misses
-    the friction's share) and that sample's S2, Phi22^r, u_f; docs/004 "Closed loop"; without
+    the friction's share) and that sample's S2, Phi22^r, u_f; "full", the default: the whole
+    Phi^r (T2 u_f - f_c), ``contact_acceleration``, which adds the friction's -S1 Phi11 f1^c;
+    the same frictionless; docs/004 "Closed loop", "Friction at the tip"; without
     ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration reaches the path through
     S1^T S2 a2); ``friction`` (Coulomb mu, viscous N s/m) at every vertex of the plant
     (``Vertex``; the controller does not know it); u_f the environment-independent force f2^c +

@@ -16,11 +16,11 @@ ramps to ``F_PUSH`` over ``RAMP`` s while the tip slides ``AMP`` sin(``W`` t) al
   T2 = N from ``contact`` (v_e = 0: the plate's motion unknown),
   u_m = T1^T (a_d + k_v (v_d - theta) + k_p e), u_f = f_d + 2 s^-1 * integral of
   (f_d - alpha), alpha = n . (the MuJoCo wrench's force), tau_0 = -5 q_dot;
-- ``generated_s1``: the same with u_m the S1 coordinates of the motion command (least
-  squares, S1 u_m = a_cmd; with ``plate_feedforward`` less the last tick's plate
-  acceleration, S1 u_m = a_cmd - S2 a2 with a2 = Phi22^r (u_f - alpha) by (15),
-  ``contact.plate_acceleration``, what ``push_scenario`` runs on the frictionless Pinocchio
-  plant) instead of T1^T a_cmd:
+- ``generated_s1``: the same with u_m the S1 coordinates of the motion command less the
+  last tick's part of a^r that u_m does not set (least squares, S1 u_m = a_cmd - Phi^r (T2
+  u_f - f_meas), ``contact.contact_acceleration`` on the MuJoCo wrench: the plate's a2 along
+  S2 and the tip friction's -Phi11 f1^c along S1; ``plate_sensor`` picks S2 a2 alone by
+  (15), ``plate_feedforward=False`` none) instead of T1^T a_cmd:
   T1 is S1's dual in (13)'s metric, so
   T1^T also reads the pose error along n (the plate's deflection, which the motion channel
   cannot remove) into the motion channel;
@@ -311,12 +311,14 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
 
 def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
          stiff: bool = False, duration: float = 1.5, scene: str = "",
-         plate_feedforward: bool = False, plate_sensor: str = "wrench") -> SceneRun:
+         plate_feedforward: bool = True, plate_sensor: str = "full") -> SceneRun:
     """004's push on MuJoCo (module docstring): ``controller`` one of CONTROLLERS, friction
     ``mu``, ``duration`` s at 1 kHz from rest at the task robot's reference configuration;
-    ``plate_feedforward``: ``generated_s1`` subtracts the last tick's S2 a2 by (15), f2^c =
-    S2^T f_meas from the MuJoCo wrench (``plate_sensor`` "wrench") or from its normal part
-    T2 alpha ("normal"; ``contact.plate_acceleration``; docs/mujoco.md)."""
+    ``plate_feedforward``: ``generated_s1`` subtracts the last tick's part of a^r that u_m
+    does not set, from the MuJoCo wrench f_meas: Phi^r (T2 u_f - f_meas) (``plate_sensor``
+    "full", ``contact.contact_acceleration``: the plate's a2 and the friction's f1^c), or
+    S2 a2 alone by (15) with f2^c = S2^T f_meas ("wrench") or from its normal part T2 alpha
+    ("normal"; ``contact.plate_acceleration``; docs/mujoco.md)."""
     if plate_sensor not in PLATE_SENSORS:
         raise ValueError(f"plate_sensor must be one of {PLATE_SENSORS}, got {plate_sensor!r}")
     if controller not in CONTROLLERS:
