@@ -224,7 +224,8 @@ def scenes_demo(root: Path, out: Path) -> list[Path]:
     paths.append(plot_scene_runs(
         runs, out / "mujoco_push_004.png", "004",
         "pushing on a MuJoCo plate on a spring the controller does not know: frictionless, "
-        "(13) holds 15 N better than both baselines, the S1 command removes T1^T's path leak",
+        "(13) holds 15 N better than both baselines, the S1 command removes T1^T's path leak; "
+        "with friction the fed-forward Phi^r (T2 u_f - f_meas) keeps the S1 path",
         marks=((RAMP, "f_d ramped in until 0.2 s"),)))
     mod, task = loaded("ur5_sphere")
     runs = _family("ur5_sphere", partial(ms.sphere, mod, task, duration=HORIZON),
