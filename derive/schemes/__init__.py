@@ -23,6 +23,7 @@ from . import (
     parallel_regulation,
     parallel_tracking,
     real_contact,
+    tick_003,
     ticks,
     unknown_environment,
 )
@@ -55,7 +56,8 @@ DERIVATIONS: dict[str, Derivation] = _registry(
     robot.DERIVATIONS, general_contact.DERIVATIONS, unknown_environment.DERIVATIONS,
     constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
     parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS, ticks.DERIVATIONS,
-    real_contact.DERIVATIONS, dual_arm.DERIVATIONS, motion_tick.DERIVATIONS)
+    real_contact.DERIVATIONS, dual_arm.DERIVATIONS, motion_tick.DERIVATIONS,
+    tick_003.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:

@@ -224,7 +224,7 @@ def environment_terms(spec: EnvironmentSpec, s: cs.SX, s_dot: cs.SX, params: cs.
     return EnvironmentTerms(spec, *out)
 
 
-def _declare_params(sig: Signature, spec: EnvironmentSpec) -> cs.SX | None:
+def declare_params(sig: Signature, spec: EnvironmentSpec) -> cs.SX | None:
     if not spec.params:
         return None
     return sig.input("env_params", len(spec.params), PORT_ENV_PARAMS)
@@ -263,15 +263,17 @@ class CoupledModel:
                 + cs.mtimes(env.T_K, s_ddot_K))
 
 
-def coupled_model(task: Task, q: cs.SX, q_dot: cs.SX, env: EnvironmentTerms) -> CoupledModel:
+def coupled_model(task: Task, q: cs.SX, q_dot: cs.SX, env: EnvironmentTerms,
+                  sym: SymbolicRobot | None = None) -> CoupledModel:
     """(A4), (A5), (A7), (A8) as re-derived from (8)–(9) (docs/errata.md):
 
         m = J̇q̇ − Ṫṡ − J B⁻¹ n + T_D B_E⁻¹ n_E,   Q = [(Φ_e + Λ⁻¹) Y_A, Λ⁻¹ Y_R, T_K],
         m̂ = J̇q̇ − Ṫṡ − J B⁻¹ n − Λ⁻¹ Y_A (T_Dᵀ Y_A)⁻¹ n_E,
         Q̂ = [T_D + Λ⁻¹ Y_A (T_Dᵀ Y_A)⁻¹ B_E, Λ⁻¹ Y_R, T_K],
 
-    with J B⁻¹ n − J̇q̇ = ``osp.bias`` and Λ⁻¹ = J B⁻¹ Jᵀ."""
-    osp = operational_space(SymbolicRobot(task.robot, q), q_dot)
+    with J B⁻¹ n − J̇q̇ = ``osp.bias`` and Λ⁻¹ = J B⁻¹ Jᵀ; ``sym``: the robot model at q when a
+    fused tick shares it (default: a new one)."""
+    osp = operational_space(sym or SymbolicRobot(task.robot, q), q_dot)
     Linv = osp.Lambda_inv
     d = env.spec.d
     pivots = [osp.pivot_ratio, env.pivot_ratio]
@@ -313,7 +315,7 @@ def build_environment(task: Task) -> Derived:
     sig = Signature("environment")
     s = sig.input("s", spec.e, PORT_S)
     s_dot = sig.input("s_dot", spec.e, PORT_S_DOT)
-    params = _declare_params(sig, spec)
+    params = declare_params(sig, spec)
     env = environment_terms(spec, s, s_dot, params)
     sig.output("p", env.Gamma, Port("m, rad", "p = Γ(s)", "(4), 003", "frame pose: position, "
                                     "roll-pitch-yaw", frame="world position and roll-pitch-yaw "
@@ -355,7 +357,7 @@ def build_coupled_dynamics(task: Task) -> Derived:
     s = sig.input("s", spec.e, PORT_S)
     s_dot = sig.input("s_dot", spec.e, PORT_S_DOT)
     u = sig.input("u", robot.nv, PORT_U)
-    params = _declare_params(sig, spec)
+    params = declare_params(sig, spec)
     env = environment_terms(spec, s, s_dot, params)
     cm = coupled_model(task, q, q_dot, env)
     rhs = cm.m + cm.osp.J_Minv(u)
@@ -397,20 +399,22 @@ def build_coupled_dynamics(task: Task) -> Derived:
     return sig.function()
 
 
-def build_filter_measures(task: Task) -> Derived:
-    """filter_measures(s, v_m, F_m, W) -> (s_dot, lambda, residual_v, residual_F, pivot_ratio):
-    (13)–(17) with the weighted pseudo-inverses the printed (17) omits,
+@dataclass(frozen=True)
+class FilterTerms:
+    """The outputs of (17): ṡ_m (e), λ_m (6 - k), the two relative residuals, the pivot ratio
+    of Tᵀ W T, W, Yᵀ W⁻¹ Y and the environment's geometry."""
 
-        ṡ_m = (Tᵀ W T)⁻¹ Tᵀ W v_m,   λ_m = (Yᵀ W⁻¹ Y)⁻¹ Yᵀ W⁻¹ F_m,
+    s_dot: cs.SX
+    lam: cs.SX
+    residual_v: cs.SX
+    residual_F: cs.SX
+    pivot_ratio: cs.SX
 
-    and the relative residuals |v_m − T ṡ_m|_W / |v_m|_W, |F_m − Y λ_m|_W⁻¹ / |F_m|_W⁻¹ (0 for a
-    zero measurement). W plays no role when v_m ∈ span T (F_m ∈ span Y)."""
-    spec = environment_spec(task)
-    sig = Signature("filter_measures")
-    s = sig.input("s", spec.e, PORT_S)
-    v_m = sig.input("v_m", POSE_SIZE, PORT_V_M)
-    F_m = sig.input("F_m", POSE_SIZE, PORT_F_M)
-    W = sig.input("W", POSE_SIZE, POSE_SIZE, PORT_W)
+
+def filter_stage(spec: EnvironmentSpec, s: cs.SX, v_m: cs.SX, F_m: cs.SX, W: cs.SX
+                 ) -> FilterTerms:
+    """(13)–(17) at s: ṡ_m = (Tᵀ W T)⁻¹ Tᵀ W v_m, λ_m = (Yᵀ W⁻¹ Y)⁻¹ Yᵀ W⁻¹ F_m and the
+    relative residuals (``build_filter_measures``)."""
     params = cs.SX.zeros(len(spec.params))  # Y does not depend on B_E, n_E
     env = environment_terms(spec, s, cs.SX.zeros(spec.e), params)
     T, Y = env.T, env.Y
@@ -426,40 +430,75 @@ def build_filter_measures(task: Task) -> Derived:
         return cs.sqrt(weighted(r)) / cs.fmax(cs.sqrt(weighted(x)), 1e-300)
 
     rv, rF = v_m - cs.mtimes(T, s_dot), F_m - cs.mtimes(Y, lam)
-    sig.output("s_dot", s_dot, _s_port("ṡ_m", "(17), 003", "filtered coordinate rates (e)",
-                                       "/s"))
-    sig.output("lambda", lam, PORT_LAMBDA_M)
-    sig.output("residual_v", relative(rv, v_m, lambda x: cs.dot(x, cs.mtimes(W, x))),
+    return FilterTerms(s_dot, lam, relative(rv, v_m, lambda x: cs.dot(x, cs.mtimes(W, x))),
+                       relative(rF, F_m, lambda x: cs.dot(x, Wc.solve(x))),
+                       min_ratio(env.pivot_ratio, KT.pivot_ratio, Wc.pivot_ratio,
+                                 KY.pivot_ratio))
+
+
+def filter_outputs(sig: Signature, ft: FilterTerms) -> None:
+    """Declare filter_measures' outputs but the pivot ratio: s_dot, lambda, the residuals."""
+    sig.output("s_dot", ft.s_dot, _s_port("ṡ_m", "(17), 003", "filtered coordinate rates (e)",
+                                          "/s"))
+    sig.output("lambda", ft.lam, PORT_LAMBDA_M)
+    sig.output("residual_v", ft.residual_v,
                Port("1", "|v_m − T ṡ_m| / |v_m|", "(17), 003", "relative velocity residual "
                     "(W norm): the measured twist outside span T"))
-    sig.output("residual_F", relative(rF, F_m, lambda x: cs.dot(x, Wc.solve(x))),
+    sig.output("residual_F", ft.residual_F,
                Port("1", "|F_m − Y λ_m| / |F_m|", "(17), 003", "relative force residual "
                     "(W^-1 norm): the measured wrench outside span Y"))
-    sig.output("pivot_ratio", min_ratio(env.pivot_ratio, KT.pivot_ratio, Wc.pivot_ratio,
-                                        KY.pivot_ratio), PORT_PIVOT_RATIO)
+
+
+def build_filter_measures(task: Task) -> Derived:
+    """filter_measures(s, v_m, F_m, W) -> (s_dot, lambda, residual_v, residual_F, pivot_ratio):
+    (13)–(17) with the weighted pseudo-inverses the printed (17) omits,
+
+        ṡ_m = (Tᵀ W T)⁻¹ Tᵀ W v_m,   λ_m = (Yᵀ W⁻¹ Y)⁻¹ Yᵀ W⁻¹ F_m,
+
+    and the relative residuals |v_m − T ṡ_m|_W / |v_m|_W, |F_m − Y λ_m|_W⁻¹ / |F_m|_W⁻¹ (0 for a
+    zero measurement). W plays no role when v_m ∈ span T (F_m ∈ span Y)."""
+    spec = environment_spec(task)
+    sig = Signature("filter_measures")
+    s = sig.input("s", spec.e, PORT_S)
+    v_m = sig.input("v_m", POSE_SIZE, PORT_V_M)
+    F_m = sig.input("F_m", POSE_SIZE, PORT_F_M)
+    W = sig.input("W", POSE_SIZE, POSE_SIZE, PORT_W)
+    ft = filter_stage(spec, s, v_m, F_m, W)
+    filter_outputs(sig, ft)
+    sig.output("pivot_ratio", ft.pivot_ratio, PORT_PIVOT_RATIO)
     return sig.function()
 
 
-def build_environment_coordinates(task: Task) -> Derived:
-    """environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations,
-    converged, pivot_ratio): (18)–(19) as GAUSS_NEWTON_ITERATIONS steps
+PORT_A_FIT = Port("1/m^2, 1/rad^2", "A", "(19), 003", "diagonal weights of the pose error (6, > "
+                  "0)", frame="world position and roll-pitch-yaw angles", checks=("positive",))
 
-        s <- s + (Γ_sᵀ A Γ_s)⁻¹ Γ_sᵀ A δ,  δ = p_m − Γ(s) with its angles wrapped to (−π, π],
 
-    from s_guess (the previous tick's estimate), Γ_s = ∂Γ/∂s; p_m = k(q) (position and
-    roll-pitch-yaw), v = J q̇ (the measured twist for filter_measures); residual = |δ|_A at
-    the result; iterations = the steps larger than GAUSS_NEWTON_TOLERANCE; converged = 1 when
-    the last step is within it (else status NOT_CONVERGED, outputs the last iterate)."""
-    spec = environment_spec(task)
+@dataclass(frozen=True)
+class CoordinatesTerms:
+    """The outputs of (18)–(19): s_m (e), p_m = k(q) (6), v = J q̇ (6), the weighted residual,
+    the count of steps above the tolerance, converged (1 or 0), the fit's pivot ratio."""
+
+    s: cs.SX
+    p: cs.SX
+    v: cs.SX
+    residual: cs.SX
+    iterations: cs.SX
+    converged: cs.SX
+    pivot_ratio: cs.SX
+
+
+def coordinates_inputs(sig: Signature, task: Task, spec: EnvironmentSpec
+                       ) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
+    """Declare environment_coordinates' inputs q, q_dot, s_guess, A."""
     robot = task.robot
-    sig = Signature("environment_coordinates")
-    q = sig.input("q", robot.nq, PORT_Q)
-    q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
-    s_guess = sig.input("s_guess", spec.e, PORT_S_GUESS)
-    A = sig.input("A", POSE_SIZE, Port("1/m^2, 1/rad^2", "A", "(19), 003", "diagonal weights "
-                                       "of the pose error (6, > 0)", frame="world position and "
-                                       "roll-pitch-yaw angles", checks=("positive",)))
-    sym = SymbolicRobot(robot, q)
+    return (sig.input("q", robot.nq, PORT_Q), sig.input("q_dot", robot.nv, PORT_Q_DOT),
+            sig.input("s_guess", spec.e, PORT_S_GUESS), sig.input("A", POSE_SIZE, PORT_A_FIT))
+
+
+def coordinates_stage(spec: EnvironmentSpec, sym: SymbolicRobot, q_dot: cs.SX, s_guess: cs.SX,
+                      A: cs.SX) -> CoordinatesTerms:
+    """(18)–(19) on the robot model ``sym`` at q: GAUSS_NEWTON_ITERATIONS steps from s_guess
+    (``build_environment_coordinates``)."""
     oMf = sym.frame_placement()
     p_m = cs.vertcat(oMf.p, rpy_from_rotation(oMf.R))
     v = cs.mtimes(sym.frame_jacobian(), q_dot)
@@ -483,27 +522,52 @@ def build_environment_coordinates(task: Task) -> Derived:
         iterations += cs.if_else(step > GAUSS_NEWTON_TOLERANCE, 1, 0)
         s = s + ds
     delta, _ = error(s)
-    sig.output("s", s, _s_port("s_m", "Γ(s_m) = p_m, (18), 003", "fitted environment "
-                               "coordinates (e)"))
-    sig.output("p", p_m, Port("m, rad", "p_m = k(q)", "(1), 003", "measured frame pose: "
-                              "position, roll-pitch-yaw", frame="world position and "
-                              "roll-pitch-yaw angles"))
-    sig.output("v", v, PORT_V_M)
-    sig.output("residual", cs.sqrt(cs.dot(delta, A * delta)),
+    return CoordinatesTerms(s, p_m, v, cs.sqrt(cs.dot(delta, A * delta)), iterations,
+                            cs.if_else(step <= GAUSS_NEWTON_TOLERANCE, 1, 0), min_ratio(*pivots))
+
+
+def coordinates_outputs(sig: Signature, ct: CoordinatesTerms) -> None:
+    """Declare environment_coordinates' outputs but the pivot ratio."""
+    sig.output("s", ct.s, _s_port("s_m", "Γ(s_m) = p_m, (18), 003", "fitted environment "
+                                  "coordinates (e)"))
+    sig.output("p", ct.p, Port("m, rad", "p_m = k(q)", "(1), 003", "measured frame pose: "
+                               "position, roll-pitch-yaw", frame="world position and "
+                               "roll-pitch-yaw angles"))
+    sig.output("v", ct.v, PORT_V_M)
+    sig.output("residual", ct.residual,
                Port("1", "|p_m − Γ(s_m)|_A", "(19), 003", "weighted pose error left at s_m "
                     "(angles wrapped)"))
-    sig.output("iterations", iterations, Port("1", "", "(19), 003", "Gauss-Newton steps larger "
-                                              f"than {GAUSS_NEWTON_TOLERANCE!r} (of "
-                                              f"{GAUSS_NEWTON_ITERATIONS})"))
-    sig.output("converged", cs.if_else(step <= GAUSS_NEWTON_TOLERANCE, 1, 0),
+    sig.output("iterations", ct.iterations,
+               Port("1", "", "(19), 003", f"Gauss-Newton steps larger than "
+                    f"{GAUSS_NEWTON_TOLERANCE!r} (of {GAUSS_NEWTON_ITERATIONS})"))
+    sig.output("converged", ct.converged,
                Port("1", "", "(19), 003", "1 if the last step is within the tolerance, else "
                     "0 (status NOT_CONVERGED)", checks=("converged",)))
-    sig.output("pivot_ratio", min_ratio(*pivots), PORT_PIVOT_RATIO)
+
+
+def build_environment_coordinates(task: Task) -> Derived:
+    """environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations,
+    converged, pivot_ratio): (18)–(19) as GAUSS_NEWTON_ITERATIONS steps
+
+        s <- s + (Γ_sᵀ A Γ_s)⁻¹ Γ_sᵀ A δ,  δ = p_m − Γ(s) with its angles wrapped to (−π, π],
+
+    from s_guess (the previous tick's estimate), Γ_s = ∂Γ/∂s; p_m = k(q) (position and
+    roll-pitch-yaw), v = J q̇ (the measured twist for filter_measures); residual = |δ|_A at
+    the result; iterations = the steps larger than GAUSS_NEWTON_TOLERANCE; converged = 1 when
+    the last step is within it (else status NOT_CONVERGED, outputs the last iterate)."""
+    spec = environment_spec(task)
+    sig = Signature("environment_coordinates")
+    q, q_dot, s_guess, A = coordinates_inputs(sig, task, spec)
+    ct = coordinates_stage(spec, SymbolicRobot(task.robot, q), q_dot, s_guess, A)
+    coordinates_outputs(sig, ct)
+    sig.output("pivot_ratio", ct.pivot_ratio, PORT_PIVOT_RATIO)
     return sig.function()
 
 
 @dataclass(frozen=True)
-class _LawInputs:
+class LawInputs:
+    """What laws (20) and (22) measure: q, q̇, s_m (18), ṡ_m and λ_m (17), env_params."""
+
     q: cs.SX
     q_dot: cs.SX
     s: cs.SX
@@ -512,17 +576,17 @@ class _LawInputs:
     params: cs.SX | None
 
 
-def _law_inputs(sig: Signature, task: Task, spec: EnvironmentSpec) -> _LawInputs:
+def _law_inputs(sig: Signature, task: Task, spec: EnvironmentSpec) -> LawInputs:
     robot = task.robot
-    return _LawInputs(sig.input("q", robot.nq, PORT_Q), sig.input("q_dot", robot.nv, PORT_Q_DOT),
-                      sig.input("s", spec.e, _s_port("s_m", "(18), 003", "filtered environment "
-                                                     "coordinates (e), from "
-                                                     "environment_coordinates")),
-                      sig.input("s_dot", spec.e, _s_port("ṡ_m", "(17), 003", "filtered "
-                                                         "coordinate rates (e), from "
-                                                         "filter_measures", "/s")),
-                      sig.input("lambda_m", spec.n_forces, PORT_LAMBDA_M),
-                      _declare_params(sig, spec))
+    return LawInputs(sig.input("q", robot.nq, PORT_Q), sig.input("q_dot", robot.nv, PORT_Q_DOT),
+                     sig.input("s", spec.e, _s_port("s_m", "(18), 003", "filtered environment "
+                                                    "coordinates (e), from "
+                                                    "environment_coordinates")),
+                     sig.input("s_dot", spec.e, _s_port("ṡ_m", "(17), 003", "filtered "
+                                                        "coordinate rates (e), from "
+                                                        "filter_measures", "/s")),
+                     sig.input("lambda_m", spec.n_forces, PORT_LAMBDA_M),
+                     declare_params(sig, spec))
 
 
 def _position_reference(sig: Signature, which: str, n: int, s: cs.SX, s_dot: cs.SX,
@@ -572,9 +636,18 @@ def build_force_control(task: Task) -> Derived:
     the environment's own dynamics s̈_D = B_E⁻¹ (T_Dᵀ Y_A λ_A,ref − n_E) (output ``s_ddot_D``),
     which the law does not observe (it must be stable: passive)."""
     spec = environment_spec(task)
-    d, k, r = spec.d, spec.k, spec.n_reactions
     sig = Signature("force_control")
-    li = _law_inputs(sig, task, spec)
+    cm = force_law(sig, task, spec, _law_inputs(sig, task, spec))
+    sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
+    return sig.function()
+
+
+def force_law(sig: Signature, task: Task, spec: EnvironmentSpec, li: LawInputs,
+              sym: SymbolicRobot | None = None) -> CoupledModel:
+    """Law (20) with (24)–(25) on the measurements ``li``: declare its reference and gain
+    inputs and tau_0, its outputs but the pivot ratio; the coupled model (on ``sym``, the
+    robot model a fused tick shares)."""
+    d, k, r = spec.d, spec.k, spec.n_reactions
     lambda_A_m, lambda_R_m = _split(spec, li.lambda_m)
     a_K = e_K = cs.SX.zeros(0)
     if k:
@@ -583,7 +656,7 @@ def build_force_control(task: Task) -> Derived:
     lambda_R_ref = _force_reference(sig, "R", r, lambda_R_m, "(24), 003") if r else cs.SX.zeros(0)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     env = environment_terms(spec, li.s, li.s_dot, li.params)
-    cm = coupled_model(task, li.q, li.q_dot, env)
+    cm = coupled_model(task, li.q, li.q_dot, env, sym)
     torque_command(sig, task, li.q, li.q_dot,
                    _torque(cm, cm.Q_times(lambda_A_ref, lambda_R_ref, a_K) - cm.m, tau_0),
                    PORT_TAU)
@@ -601,8 +674,7 @@ def build_force_control(task: Task) -> Derived:
         sig.output("lambda_R_ref", lambda_R_ref, PORT_LAMBDA_R_REF)
     if k:
         sig.output("e_K", e_K, PORT_E_K)
-    sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
-    return sig.function()
+    return cm
 
 
 def build_motion_control(task: Task) -> Derived:
@@ -615,9 +687,16 @@ def build_motion_control(task: Task) -> Derived:
     with (24), (26). The closed loop is (23): s̈_D = a_D,ref, λ_R = λ_R,ref, s̈_K = a_K,ref, and
     the active force it takes, λ_A = (T_Dᵀ Y_A)⁻¹ (n_E + B_E a_D,ref) (output ``lambda_A``)."""
     spec = environment_spec(task)
-    d, k, r = spec.d, spec.k, spec.n_reactions
     sig = Signature("motion_control")
-    li = _law_inputs(sig, task, spec)
+    cm = motion_law(sig, task, spec, _law_inputs(sig, task, spec))
+    sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
+    return sig.function()
+
+
+def motion_law(sig: Signature, task: Task, spec: EnvironmentSpec, li: LawInputs,
+               sym: SymbolicRobot | None = None) -> CoupledModel:
+    """Law (22) with (24), (26) on the measurements ``li``, as ``force_law``."""
+    d, k, r = spec.d, spec.k, spec.n_reactions
     _, lambda_R_m = _split(spec, li.lambda_m)
     a_D, e_D = _position_reference(sig, "D", d, li.s[:d], li.s_dot[:d], "(26), 003")
     a_K = e_K = cs.SX.zeros(0)
@@ -626,7 +705,7 @@ def build_motion_control(task: Task) -> Derived:
     lambda_R_ref = _force_reference(sig, "R", r, lambda_R_m, "(24), 003") if r else cs.SX.zeros(0)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     env = environment_terms(spec, li.s, li.s_dot, li.params)
-    cm = coupled_model(task, li.q, li.q_dot, env)
+    cm = coupled_model(task, li.q, li.q_dot, env, sym)
     Q_hat_x = (cs.mtimes(cm.Q_hat[:, :d], a_D) + cs.mtimes(cm.Q_hat[:, d:d + r], lambda_R_ref)
                + cs.mtimes(env.T_K, a_K))
     torque_command(sig, task, li.q, li.q_dot, _torque(cm, Q_hat_x - cm.m_hat, tau_0), PORT_TAU)
@@ -644,8 +723,7 @@ def build_motion_control(task: Task) -> Derived:
     sig.output("e_D", e_D, _s_port("e_D", "(26), 003", "s_D_des - s_D", frame="s_D"))
     if k:
         sig.output("e_K", e_K, PORT_E_K)
-    sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
-    return sig.function()
+    return cm
 
 
 DERIVATIONS = (
