@@ -423,6 +423,8 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
+    "tick_003_force": _zero_configuration,  # paper 003's fused ticks: the law's J M^-1 J^T
+    "tick_003_motion": _zero_configuration,
     "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
     "parallel_pid_adaptive_gravity": _translational_singular,
     "parallel_output_feedback": _translational_singular,
@@ -596,7 +598,13 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
 # Gamma is affine in s (then one step is exact: ``_fit_is_linear``).
 NOT_CONVERGED_RECIPES: dict[str, Callable[[dict], dict]] = {
     "environment_coordinates": lambda values: values,
+    "tick_003_force": lambda values: values,  # the fused ticks' fit is environment_coordinates'
+    "tick_003_motion": lambda values: values,
 }
+
+
+GAUSS_NEWTON_FIT = {"environment_coordinates", "tick_003_force", "tick_003_motion"}
+"""The functions whose ``converged`` is 003's Gauss-Newton fit (18)-(19)."""
 
 
 def _fit_is_linear(task: str) -> bool:
@@ -624,8 +632,10 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         fn = function(task, fn_name)
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
-        if fn_name == "environment_coordinates" and _fit_is_linear(task):
-            assert (status == CODE["OK"]).all(), status  # Gauss-Newton is exact in one step
+        if fn_name in GAUSS_NEWTON_FIT and _fit_is_linear(task):
+            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque
+            allowed = [CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            assert np.isin(status, allowed).all(), status
             continue
         assert (status == CODE["NOT_CONVERGED"]).all(), status
         assert np.isfinite(out).all() and (out != FILL).any()
