@@ -1,13 +1,15 @@
 """Closed-loop scenarios of paper 003 (De Luca–Manes) on the generated C, against the KKT plant
 ``CoupledPlant`` of (8)–(9) with the task's own [environment] expressions (``SpecEnvironment``).
 
-Every 1 ms tick runs what a user would run, all generated:
+Every 1 ms tick runs what a user would run: one call of the law's fused tick
+(``tick_003_force`` or ``tick_003_motion``, derive/schemes/tick_003.py), which does
 
     environment_coordinates(q, q̇, s_prev, A = 1)  -> s_m, v_m          (18)–(19)
     filter_measures(s_m, v_m, F_m, W)              -> ṡ_m, λ_m          (17)
     force_control (20), (24)–(25) | motion_control (22), (24), (26)  -> u
 
-and the plant integrates with u held over the tick (zero-order hold, RK4, optional sub-steps).
+in one generated function (the three separate calls where an off-model twist is added to
+v_m), and the plant integrates with u held over the tick (zero-order hold, RK4, optional sub-steps).
 F_m is the wrench the robot exerts on the environment as a sensor gives it: ``sensor="late"``
 (default) is the plant's exact (unstabilised) wrench at the start of the previous tick, under
 the previous torque (one sample late); ``sensor="sampled"`` reads it at this tick's start,
@@ -138,30 +140,38 @@ def plant_lambda(st: Setup, x: State, F: np.ndarray) -> np.ndarray:
     return np.linalg.lstsq(st.Y(x.y), F, rcond=None)[0]
 
 
+TICKS = {"force_control": "tick_003_force", "motion_control": "tick_003_motion"}
+"""The fused tick of each law (derive/schemes/tick_003.py)."""
+MEASURES = ("s", "v", "s_dot", "lambda", "residual_v", "residual_F", "converged", "iterations")
+"""The fused tick's outputs from its fit (18)-(19) and filter (17) stages."""
+
+
 def run(st: Setup, law: str, state0: State, references: References, duration: float,
         dt: float = 1e-3, gains: Gains = Gains(), sensor: str = "late",
         F_start: np.ndarray | None = None, W: np.ndarray | None = None,
         off_model: OffModel | None = None, substeps: int = 1) -> Log:
     """The sampled loop of the module docstring with ``law`` ("force_control" or
-    "motion_control"); ``references(t)`` gives the law's desired inputs (s_K_des, ...,
-    lambda_R_des), ``gains`` the gains, W the filter's metric (default 1). ``F_start``: the
-    late sensor's reading at the first tick (default: the plant's wrench under the first
+    "motion_control"), each tick one call of its fused tick (``TICKS``: fit, filter and law
+    in one generated function); ``references(t)`` gives the law's desired inputs (s_K_des,
+    ..., lambda_R_des), ``gains`` the gains, W the filter's metric (default 1). ``F_start``:
+    the late sensor's reading at the first tick (default: the plant's wrench under the first
     tick's law with the force gains zero, i.e. already at the desired force). ``off_model(k,
-    T, Y, W) -> (v_off, F_off)`` is added to the measured twist and wrench each tick.
+    T, Y, W) -> (v_off, F_off)`` is added to the measured twist and wrench each tick; the
+    fused tick measures the twist J q̇ itself, so those runs call the three separate
+    functions (``environment_coordinates``, ``filter_measures``, the law) instead.
 
     Logged per tick k (at its start, the plant's state x_k): t, the plant's s, ṡ, s̈ and
     λ = Y⁺F (exact, unstabilised, under the tick's torque), F; the measurements s_m, v_m,
     ṡ_m, λ_m, F_m, the filter's residuals, the fit's converged / iterations; the law's
     outputs (tau, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, a_D_ref, lambda_A,
-    e_D) and the references; and the plant state (q, v, y, y_dot)."""
+    e_D; pivot_ratio the tick's) and the references; and the plant state (q, v, y, y_dot)."""
     if sensor not in ("late", "sampled", "same"):
         raise ValueError(f"sensor must be 'late', 'sampled' or 'same', got {sensor!r}")
-    mod, plant = st.module, st.plant
+    plant = st.plant
     W = np.eye(6) if W is None else np.asarray(W, float)
     fixed = _gain_inputs(st, law, gains)
-    fn = mod[law]
-    x, s_prev = state0, state0.y.copy()
     log = Log()
+    x, s_prev = state0, state0.y.copy()
     steps = int(round(duration / dt))
     F_prev = None if F_start is None else np.asarray(F_start, float)
     tau_prev: np.ndarray | None = None
@@ -169,63 +179,82 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
     for k in range(steps):
         t = k * dt
         refs = references(t)
-        ec = mod["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
-        s_m, v_m = ec["s"], ec["v"]
-        env = mod["environment"](s=s_m, s_dot=np.zeros_like(s_m), **st.params)
-        v_off, F_off = (np.zeros(6), np.zeros(6)) if off_model is None else \
-            off_model(k, env["T"], env["Y"], W)
-
-        control = partial(_tick, st, fn, x, s_m, v_m + v_off, F_off, W, {**refs, **fixed})
+        inputs = {**refs, **fixed}
+        if off_model is None:
+            control = partial(_fused_tick, st, law, x, s_prev, W, inputs)
+        else:
+            control = partial(_separate_tick, st, law, x, s_prev, W, inputs,
+                              partial(off_model, k))
         if sensor == "same":
             F_m = _same_tick_wrench(plant, x, control)
         elif sensor == "sampled" and tau_prev is not None:
             F_m = plant.solve(x, tau_prev, stabilize=False).F
         else:
             if F_prev is None:  # before t = 0: already at the desired forces
-                _, out0 = fn_zero_force(st, law, fn, x, s_m, v_m, refs, fixed)
+                zero = {n: np.zeros_like(v) for n, v in fixed.items() if n.startswith("K_F")}
+                _, out0 = _fused_tick(st, law, x, s_prev, np.eye(6), {**inputs, **zero},
+                                      np.zeros(6))
                 F_prev = plant.solve(x, out0["tau"], stabilize=False).F
             F_m = F_prev
-        fm, out = control(F_m)
+        m, out = control(F_m)
         tau = out["tau"]
         dyn = plant.solve(x, tau, stabilize=False)
         lam = plant_lambda(st, x, dyn.F)
         log.add(t=t, s=x.y.copy(), s_dot=x.y_dot.copy(), s_ddot=dyn.s_ddot, F=dyn.F,
-                **{"lambda": lam}, s_m=s_m, v_m=v_m, s_dot_m=fm["s_dot"],
-                lambda_m=fm["lambda"], F_m=F_m, residual_v=fm["residual_v"].item(),
-                residual_F=fm["residual_F"].item(), converged=ec["converged"].item(),
-                iterations=ec["iterations"].item(), q=x.q.copy(), v=x.v.copy(),
-                v_off=v_off, F_off=F_off,
+                **{"lambda": lam}, s_m=m["s"], v_m=m["v"], s_dot_m=m["s_dot"],
+                lambda_m=m["lambda"], F_m=F_m, residual_v=m["residual_v"].item(),
+                residual_F=m["residual_F"].item(), converged=m["converged"].item(),
+                iterations=m["iterations"].item(), q=x.q.copy(), v=x.v.copy(),
+                v_off=m["v_off"], F_off=m["F_off"],
                 **{f"out_{n}": np.asarray(v).copy() for n, v in out.items()},
                 **{f"ref_{n}": np.asarray(v).copy() for n, v in refs.items()})
         F_prev, tau_prev = dyn.F, tau
-        s_prev = s_m
+        s_prev = m["s"]
         h = dt / substeps
         for j in range(substeps):
             x = rk4_step(plant, t + j * h, x, tau, h)
     return log
 
 
-def _tick(st: Setup, fn, x: State, s_m: np.ndarray, v_m: np.ndarray, F_off: np.ndarray,
-          W: np.ndarray, inputs: dict, F_m: np.ndarray) -> tuple[dict, dict]:
-    """filter_measures then the law, from the measured wrench F_m (+ the off-model F_off);
-    the null-space torque τ_0 = −5 q̇ damps the self-motion of a redundant arm."""
-    fm = st.module["filter_measures"](s=s_m, v_m=v_m, F_m=F_m + F_off, W=W)
-    out = fn(q=x.q, q_dot=x.v, s=s_m, s_dot=fm["s_dot"], lambda_m=fm["lambda"], **st.params,
-             **inputs, tau_0=-5.0 * x.v)
-    return fm, out
+def _fused_tick(st: Setup, law: str, x: State, s_prev: np.ndarray, W: np.ndarray,
+                inputs: dict, F_m: np.ndarray) -> tuple[dict, dict]:
+    """(the fit's and filter's outputs, the law's outputs) of one call of the law's fused
+    tick from the measured wrench F_m, the previous tick's s as the fit's guess (A = 1); the
+    null-space torque τ_0 = −5 q̇ damps the self-motion of a redundant arm."""
+    tick = st.module[TICKS[law]]
+    out = tick(q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=F_m, W=W, **st.params,
+               **inputs, tau_0=-5.0 * x.v)
+    measures = {n: out.pop(n) for n in MEASURES}
+    for n in ("p", "residual"):
+        out.pop(n)
+    return {**measures, "v_off": np.zeros(6), "F_off": np.zeros(6)}, out
 
 
-def fn_zero_force(st: Setup, law: str, fn, x: State, s_m: np.ndarray, v_m: np.ndarray,
-                  refs: dict, fixed: dict) -> tuple[dict, dict]:
-    """The law at x with its force gains set to zero and an ideal (model) measurement: the
-    torque that holds the desired forces exactly; its plant wrench is the late sensor's first
-    reading."""
+def _separate_tick(st: Setup, law: str, x: State, s_prev: np.ndarray, W: np.ndarray,
+                   inputs: dict, off_model: Callable[..., tuple[np.ndarray, np.ndarray]],
+                   F_m: np.ndarray) -> tuple[dict, dict]:
+    """``_fused_tick`` as the three separate calls, with ``off_model(T, Y, W) -> (v_off,
+    F_off)`` added to the fit's twist and to F_m before the filter."""
     mod = st.module
-    fm = mod["filter_measures"](s=s_m, v_m=v_m, F_m=np.zeros(6), W=np.eye(6))
+    ec = mod["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
+    s_m = ec["s"]
+    env = mod["environment"](s=s_m, s_dot=np.zeros_like(s_m), **st.params)
+    v_off, F_off = off_model(env["T"], env["Y"], W)
+    fm = mod["filter_measures"](s=s_m, v_m=ec["v"] + v_off, F_m=F_m + F_off, W=W)
+    out = mod[law](q=x.q, q_dot=x.v, s=s_m, s_dot=fm["s_dot"], lambda_m=fm["lambda"],
+                   **st.params, **inputs, tau_0=-5.0 * x.v)
+    return {**fm, "s": s_m, "v": ec["v"], "converged": ec["converged"],
+            "iterations": ec["iterations"], "v_off": v_off, "F_off": F_off}, out
+
+
+def held_wrench(st: Setup, law: str, x: State, refs: dict, gains: Gains) -> np.ndarray:
+    """The plant's wrench at x under the fused tick with its force gains zero and a model
+    measurement (F_m = 0, W = 1, the fit from x's own s): the torque that holds the desired
+    forces exactly, i.e. the late sensor's reading before the first tick."""
+    fixed = _gain_inputs(st, law, gains)
     zero = {n: np.zeros_like(v) for n, v in fixed.items() if n.startswith("K_F")}
-    out = fn(q=x.q, q_dot=x.v, s=s_m, s_dot=fm["s_dot"], lambda_m=fm["lambda"], **st.params,
-             **refs, **dict(fixed, **zero), tau_0=-5.0 * x.v)
-    return fm, out
+    _, out = _fused_tick(st, law, x, x.y, np.eye(6), {**refs, **fixed, **zero}, np.zeros(6))
+    return st.plant.solve(x, out["tau"], stabilize=False).F
 
 
 def _same_tick_wrench(plant: CoupledPlant, x: State,
@@ -507,11 +536,8 @@ def plate_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
 
     F_start = None
     if sensor != "same":  # the robot held start_press before t = 0
-        _, out = fn_zero_force(st, "force_control", module["force_control"], x0, x0.y,
-                               np.zeros(6), dict(refs(0.0), lambda_A_des=_v(start_press),
-                                                 s_dot_K_des=np.zeros(3)),
-                               _gain_inputs(st, "force_control", gains))
-        F_start = st.plant.solve(x0, out["tau"], stabilize=False).F
+        held = dict(refs(0.0), lambda_A_des=_v(start_press), s_dot_K_des=np.zeros(3))
+        F_start = held_wrench(st, "force_control", x0, held, gains)
     log = run(st, "force_control", x0, refs, duration, dt, gains, sensor=sensor,
               F_start=F_start, off_model=off_model, W=W)
     return _press_result(st, log, dt, gains, press, start_press, s_K0, velocity, stop,
@@ -594,11 +620,8 @@ def plane_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
 
     F_start = None
     if sensor != "same":
-        _, out = fn_zero_force(st, "force_control", module["force_control"], x0, x0.y,
-                               np.zeros(6), dict(refs(0.0), lambda_R_des=lambda_R(start_press),
-                                                 s_dot_K_des=np.zeros(3)),
-                               _gain_inputs(st, "force_control", gains))
-        F_start = st.plant.solve(x0, out["tau"], stabilize=False).F
+        held = dict(refs(0.0), lambda_R_des=lambda_R(start_press), s_dot_K_des=np.zeros(3))
+        F_start = held_wrench(st, "force_control", x0, held, gains)
     log = run(st, "force_control", x0, refs, duration, dt, gains, sensor=sensor,
               F_start=F_start, off_model=off_model, W=W)
     return _press_result(st, log, dt, gains, press, start_press, s_K0, velocity, stop,
