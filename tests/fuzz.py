@@ -274,7 +274,7 @@ def _stable_real_gains(values: dict, rng: np.random.Generator) -> dict:
 @functools.cache
 def _panda_tcp() -> tuple:
     """The Panda (fingers locked) and its panda_hand_tcp frame: the robot of every task that
-    generates tick_000_pd (panda_rod, panda_plane, panda_rod_franka)."""
+    generates tick_000_pd (panda_rod, panda_plane, panda_rod_franka) or tick_004 (panda_push)."""
     from hybridgen.derive.task import load_task
 
     robot = load_task(ROOT / "tasks" / "panda_rod.toml").robot
@@ -317,6 +317,7 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tick_000_special": _stable_force_gains,  # tick_000 with the task's constants folded in
     "tick_000_real": _stable_real_gains,  # and its real-contact tick the damping's region
     "tick_000_pd": _all(_stable_force_gains, _pose_reference),  # and a reachable pose error
+    "tick_004": _pose_reference,  # 004's push tick: R_d a rotation near the frame's
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
 }

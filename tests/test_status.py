@@ -150,6 +150,10 @@ BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
     ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
+# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: q at 1e200 turns the
+# frame to an arbitrary orientation, and a rotation error log(R_d R^T) within
+# ROTATION_ERROR_MARGIN of pi zeroes the pivot of the ticks with a pose PD inside.
+MAY_BE_SINGULAR_WHEN_SCALED = dict.fromkeys(("tick_000_pd", "tick_004"), ("q",))
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
@@ -423,6 +427,7 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
+    "tick_004": _zero_configuration,  # paper 004's push tick: the Panda at q = 0
     "tick_003_force": _zero_configuration,  # paper 003's fused ticks: the law's J M^-1 J^T
     "tick_003_motion": _zero_configuration,
     "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
@@ -702,8 +707,10 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         if singular:
             assert_refused(status, out, "SINGULAR", fn, samples)
             continue
-        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned).all(), \
-            status
+        rotated = ([CODE["SINGULAR"]] if port.name in MAY_BE_SINGULAR_WHEN_SCALED.get(fn_name, ())
+                   else [])
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned
+                       + rotated).all(), status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])

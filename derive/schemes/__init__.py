@@ -24,6 +24,7 @@ from . import (
     parallel_tracking,
     real_contact,
     tick_003,
+    tick_004,
     ticks,
     unknown_environment,
 )
@@ -57,7 +58,7 @@ DERIVATIONS: dict[str, Derivation] = _registry(
     constraint_surface.DERIVATIONS, multifinger.DERIVATIONS, dynamic_environment.DERIVATIONS,
     parallel_regulation.DERIVATIONS, parallel_tracking.DERIVATIONS, ticks.DERIVATIONS,
     real_contact.DERIVATIONS, dual_arm.DERIVATIONS, motion_tick.DERIVATIONS,
-    tick_003.DERIVATIONS)
+    tick_003.DERIVATIONS, tick_004.DERIVATIONS)
 
 
 def check_task(task: Task) -> tuple[Derivation, ...]:

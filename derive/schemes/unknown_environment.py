@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import casadi as cs
@@ -45,6 +46,7 @@ from ..robot import (
     PORT_Q,
     PORT_Q_DOT,
     PORT_TAU_0,
+    OperationalSpace,
     SymbolicRobot,
     operational_space,
     torque_command,
@@ -92,7 +94,7 @@ def orthogonality_condition(S1: cs.SX, T2: cs.SX) -> cs.SX:
     return orthogonality(S1, T2, ORTHOGONALITY_TOLERANCE)
 
 
-def _dims(task: Task) -> tuple[int, int]:
+def contact_dims(task: Task) -> tuple[int, int]:
     """(6 - d, d): the contact's freedoms and constraints."""
     if task.contact is None:
         raise ValueError(f"task '{task.name}' has no [contact] table")
@@ -104,7 +106,7 @@ def build_special_basis(task: Task) -> Derived:
     """special_basis(S1, T2, Phi_r) -> (T1, S2, pivot_ratio,
     orthogonality):
     T1 = Phi^-1 S1 (S1^T Phi^-1 S1)^-1, S2 = Phi T2 (T2^T Phi T2)^-1 (Sec. 5, 004)."""
-    free, d = _dims(task)
+    free, d = contact_dims(task)
     sig = Signature("special_basis")
     S1 = sig.input("S1", 6, free, PORT_S1)
     T2 = sig.input("T2", 6, d, PORT_T2)
@@ -126,7 +128,7 @@ def build_unknown_env_contact(task: Task) -> Derived:
     f2_c (12) = (Phi22_r + Phi22_e)^-1 (Phi22_r f2_r + b2_r - b2_e - b2_c);
     a1_r (9) = Phi11_r f1_r + b1_r; a2_r (10) = Phi22_r (f2_r - f2_c) + b2_r.
     """
-    free, d = _dims(task)
+    free, d = contact_dims(task)
     sig = Signature("unknown_env_contact")
     S1 = sig.input("S1", 6, free, PORT_S1)
     T2 = sig.input("T2", 6, d, PORT_T2)
@@ -174,6 +176,54 @@ def build_unknown_env_contact(task: Task) -> Derived:
     return sig.function()
 
 
+PORT_U_M = Port(_ON_S1, "u_m", "(13), 004", "motion control signal (6-d): commands a1^r",
+                frame="coordinates on the columns of S1")
+PORT_U_F = Port(_ON_T2_F, "u_f", "(13), 004", "force control signal (d): commands f2^c + "
+                "(Phi22^r)^-1 a2^r", frame="coordinates on the columns of T2")
+PORT_PHI_22_R = Port("per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a "
+                     "couple), 1/(kg m^2) (two couples)", "Φ_22^r", "(15), 004",
+                     "T2^T Phi^r T2 (d x d)", frame="coordinates on the columns of T2")
+
+
+@dataclass(frozen=True)
+class UnknownEnvLaw:
+    """Law (13) on the operational space ``osp``: f^r (6), T1, S2 of Sec. 5, Φ_22^r (d x d),
+    the pivot ratio of the special basis."""
+
+    osp: OperationalSpace
+    f_r: cs.SX
+    T1: cs.SX
+    S2: cs.SX
+    Phi_22_r: cs.SX
+    pivot_ratio: cs.SX
+
+
+def unknown_env_law(osp: OperationalSpace, S1: cs.SX, T2: cs.SX, u_m: cs.SX, u_f: cs.SX
+                    ) -> UnknownEnvLaw:
+    """f^r = Λ_0 (S1 u_m + μ_0 + p_0) + T2 u_f (13) with Φ^r = Λ_0⁻¹
+    (``build_unknown_env_control``)."""
+    T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
+    f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
+    return UnknownEnvLaw(osp, f_r, T1, S2, cs.mtimes(T2.T, cs.mtimes(osp.Lambda_inv, T2)),
+                         min_ratio(osp.pivot_ratio, pivot))
+
+
+def unknown_env_outputs(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, law: UnknownEnvLaw,
+                        tau_0: cs.SX) -> None:
+    """Declare unknown_env_control's outputs but pivot_ratio and orthogonality: tau (and
+    tau_unsaturated, tau_safe), f_r, Phi_r, b_r, T1, S2, Phi_22_r."""
+    osp = law.osp
+    torque_command(sig, task, q, q_dot, osp.torque(law.f_r, tau_0),
+                   Port("N m|N", "τ", "τ = Jᵀ f^r + (1 − Jᵀ J̄ᵀ) τ_0, (13), 004",
+                        "joint torque command"))
+    sig.output("f_r", law.f_r, PORT_F_R)
+    sig.output("Phi_r", osp.Lambda_inv, dataclasses.replace(PORT_PHI_R, checks=()))
+    sig.output("b_r", -osp.bias, PORT_B_R)
+    sig.output("T1", law.T1, PORT_T1)
+    sig.output("S2", law.S2, PORT_S2)
+    sig.output("Phi_22_r", law.Phi_22_r, PORT_PHI_22_R)
+
+
 def build_unknown_env_control(task: Task) -> Derived:
     """unknown_env_control(q, q_dot, S1, T2, u_m, u_f, tau_0) -> (tau, f_r, Phi_r, b_r, T1, S2,
     Phi_22_r, pivot_ratio, orthogonality): the control law (13) of 004 for the operational
@@ -183,37 +233,19 @@ def build_unknown_env_control(task: Task) -> Derived:
     tau = J^T f^r + (1 - J^T Jbar^T) tau_0. u_m (6 - d) commands a1^r = T1^T a^r, u_f (d)
     commands f2^c + (Phi_22^r)^-1 a2^r; no environment quantity enters.
     """
-    free, d = _dims(task)
+    free, d = contact_dims(task)
     robot = task.robot
     sig = Signature("unknown_env_control")
     q = sig.input("q", robot.nq, PORT_Q)
     q_dot = sig.input("q_dot", robot.nv, PORT_Q_DOT)
     S1 = sig.input("S1", 6, free, PORT_S1)
     T2 = sig.input("T2", 6, d, PORT_T2)
-    u_m = sig.input("u_m", free, Port(_ON_S1, "u_m", "(13), 004",
-                                      "motion control signal (6-d): commands a1^r",
-                                      frame="coordinates on the columns of S1"))
-    u_f = sig.input("u_f", d, Port(_ON_T2_F, "u_f", "(13), 004",
-                                   "force control signal (d): commands f2^c + (Phi22^r)^-1 a2^r",
-                                   frame="coordinates on the columns of T2"))
+    u_m = sig.input("u_m", free, PORT_U_M)
+    u_f = sig.input("u_f", d, PORT_U_F)
     tau_0 = sig.input("tau_0", robot.nv, PORT_TAU_0)
-    osp = operational_space(SymbolicRobot(robot, q), q_dot)
-    T1, S2, pivot = special_basis(S1, T2, osp.Lambda_inv, osp.lambda_times(S1))
-    f_r = osp.lambda_times(cs.mtimes(S1, u_m) + osp.bias) + cs.mtimes(T2, u_f)
-    torque_command(sig, task, q, q_dot, osp.torque(f_r, tau_0),
-                   Port("N m|N", "τ", "τ = Jᵀ f^r + (1 − Jᵀ J̄ᵀ) τ_0, (13), 004",
-                        "joint torque command"))
-    sig.output("f_r", f_r, PORT_F_R)
-    sig.output("Phi_r", osp.Lambda_inv, dataclasses.replace(PORT_PHI_R, checks=()))
-    sig.output("b_r", -osp.bias, PORT_B_R)
-    sig.output("T1", T1, PORT_T1)
-    sig.output("S2", S2, PORT_S2)
-    sig.output("Phi_22_r", cs.mtimes(T2.T, cs.mtimes(osp.Lambda_inv, T2)),
-               Port("per pair of columns of T2: 1/kg (two forces), 1/(kg m) (a force and a "
-                    "couple), 1/(kg m^2) (two couples)", "Φ_22^r",
-                    "(15), 004", "T2^T Phi^r T2 (d x d)",
-                    frame="coordinates on the columns of T2"))
-    sig.output("pivot_ratio", min_ratio(osp.pivot_ratio, pivot), PORT_PIVOT_RATIO)
+    law = unknown_env_law(operational_space(SymbolicRobot(robot, q), q_dot), S1, T2, u_m, u_f)
+    unknown_env_outputs(sig, task, q, q_dot, law, tau_0)
+    sig.output("pivot_ratio", law.pivot_ratio, PORT_PIVOT_RATIO)
     sig.output("orthogonality", orthogonality_condition(S1, T2), PORT_ORTHOGONALITY)
     return sig.function()
 
@@ -262,7 +294,7 @@ class WristLaw:
 
 def wrist_inputs(sig: Signature, task: Task) -> tuple[cs.SX, ...]:
     """Declare wrist_control's inputs R_e, v_r, S1, T2, u_m, u_f on ``sig``."""
-    free, d = _dims(task)
+    free, d = contact_dims(task)
     return (sig.input("R_e", 3, 3, PORT_R_E), sig.input("v_r", 6, PORT_V_E),
             sig.input("S1", 6, free, PORT_S1), sig.input("T2", 6, d, PORT_T2),
             sig.input("u_m", free, Port(_ON_S1, "u_m", "(13), 004",
