@@ -201,7 +201,9 @@ def push_scenario(
 ) -> Log:
     """Run 004's task: one vertex (the tool tip) on a plate with unknown mass-spring-damper
     dynamics; the tip slides on the plate and turns, the controller (13) knows nothing of the
-    plate. u_m commands the tangential acceleration a1^r: the S1 coordinates of the pose PD
+    plate. Each sample is one call of the generated ``tick_004`` (derive/schemes/tick_004.py),
+    which does all of the following but the force integral. u_m commands the tangential
+    acceleration a1^r: the S1 coordinates of the pose PD
     a_cmd = a_d + kd (v_d - v) + kp e less the tip's acceleration along the constraint,
     S1 u_m = a_cmd - S2 a2 by least squares (S1 u_m is the orthogonal projection on the
     freedoms, so the plate's deflection along the normal, which the force channel must allow,
@@ -231,27 +233,28 @@ def push_scenario(
     zeros6 = np.zeros(6)
     integral = 0.0
     last: dict[str, float] = {}
-    feedforward = zeros6  # S2 a2 of the previous sample (none before the first)
+    d = contact.rank
+    # the previous sample's S2 Phi_22^r, u_f and measured alpha (no feed-forward before the
+    # first): tick_004's explicit state
+    previous = {"S2_Phi_22_prev": np.zeros((6, d)), "u_f_prev": np.zeros(d),
+                "alpha_meas": np.zeros(d)}
+    tick = module["tick_004"]
+    gains = {"K_P_pose": np.full(6, kp), "K_V_pose": np.full(6, kd)}
 
     def controller(t: float, x: State) -> np.ndarray:
-        nonlocal integral, feedforward
-        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)  # the plate's motion is unknown
-        S1, T2 = c["T"], c["N"].reshape(6, -1)
-        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
+        nonlocal integral, previous
         sn, cn = np.sin(w * t), np.cos(w * t)
         p_d = oMf0[:3, 3] + slide * amp * sn
         v_d = np.concatenate([slide * amp * w * cn, zeros6[:3]])
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
-        e = pose_error(p_d, oMf0[:3, :3], oMf)
-        a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
-        # S1 coordinates of the command less the plate's acceleration (previous sample)
-        u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
             integral += dt * (f_d - last["alpha"])
         u_f = np.array([f_d + force_gain * integral])
-        out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
-                                            tau_0=-5.0 * x.v)
+        # the plate's motion is unknown: v_e = 0
+        out = tick(q=x.q, q_dot=x.v, v_e=zeros6, p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d,
+                   **gains, u_f=u_f, **previous, tau_0=-5.0 * x.v)
+        S1, T2, e, u_m = out["S1"], out["T2"].reshape(6, -1), out["e"], out["u_m"]
         dyn = plant.solve(t, x, out["tau"], stabilize=False)
         last["alpha"] = float(dyn.alpha[0])
         a_r = dyn.frame_acceleration  # a^r of Eq. (1): the frame's acceleration
@@ -260,13 +263,15 @@ def push_scenario(
         f2_c = out["S2"].reshape(6, -1).T @ dyn.f_c
         Phi_22 = np.reshape(out["Phi_22_r"], (a2.size, a2.size))
         combined = f2_c + np.linalg.solve(Phi_22, a2)
-        ff = feedforward
-        if plate_feedforward:  # a2 by (15) from the sensor's alpha = f2^c, for the next sample
-            feedforward = out["S2"].reshape(6, -1) @ (Phi_22 @ (u_f - dyn.alpha[:1]))
+        # the sensor's alpha = f2^c for the next sample's a2 by (15)
+        previous = {"S2_Phi_22_prev": (out["S2_Phi_22"].reshape(6, d) if plate_feedforward
+                                       else np.zeros((6, d))),
+                    "u_f_prev": u_f, "alpha_meas": dyn.alpha[:d]}
         e_t = e[:3] - normal * (normal @ e[:3])
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
-                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r, feedforward=ff,
+                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r,
+                feedforward=out["feedforward"],
                 orientation_error=np.linalg.norm(e[3:]), alpha=dyn.alpha[0], u_f=u_f[0], s=x.y[0],
                 combined=combined[0],
                 motion_residual=relative(a1, u_m),
