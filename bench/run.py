@@ -66,13 +66,14 @@ CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
 COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
            "surface_coordinates", "cole_control", "tick_001", "tick_000_special",
            "environment_coordinates", "filter_measures", "force_control", "motion_control",
-           "tick_003_force", "tick_003_motion")
+           "tick_003_force", "tick_003_motion", "unknown_env_control", "tick_004")
 TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
                "tick_000_special": ("contact", "force_loop", "decoupled_control"),
                "tick_001": ("surface_coordinates", "cole_control"),
                "tick_003_force": ("environment_coordinates", "filter_measures", "force_control"),
                "tick_003_motion": ("environment_coordinates", "filter_measures",
-                                   "motion_control")}
+                                   "motion_control"),
+               "tick_004": ("contact", "dynamics", "unknown_env_control")}
 # Timed cold as well (timing.h bench_time_cold: 1 ms sleeps, then sleeps and a cache sweep),
 # on both sides: the ticks in every task, dynamics where the task has a tick or is panda's.
 COLD = ("dynamics", "tick_000", "tick_001")
