@@ -68,8 +68,8 @@ baselines (position task: the first three rows) know n, the laws do not.
 Paper 003's crank (``crank``, tasks/ur5_crank.toml, as ``dynamic_environment.crank_motion``
 runs it on ``CoupledPlant``): ``crank_scene``'s hinge body with the task's I_c, b_c, the
 handle on a free vertical hinge welded to tool0; F_m is the weld's wrench (``weld_wrench``).
-``generated``: environment_coordinates -> filter_measures -> motion_control (22) with
-``CRANK_GAINS`` along the quintic theta_des; the baselines track Gamma(theta_des, 0) with
+``generated``: tick_003_motion (environment_coordinates -> filter_measures -> motion_control
+(22)) with ``CRANK_GAINS`` along the quintic theta_des; the baselines track Gamma(theta_des, 0) with
 N = Y_R at zero force. ``crank_model_check`` compares the generated coupled_dynamics
 ((10)-(11)) with MuJoCo's crank acceleration and constraint torque.
 
@@ -519,9 +519,9 @@ def weld_wrench(plant: MujocoPlant, weld: int) -> tuple[np.ndarray, np.ndarray]:
 def crank(module: GeneratedModule, task: Task, controller: str, duration: float = 2.5,
           scene: str = "") -> SceneRun:
     """003's crank on MuJoCo (module docstring): ``controller`` "motion_control" (the
-    generated tick: environment_coordinates -> filter_measures (W = 1) -> motion_control (22)
-    with CRANK_GAINS, lambda_R,des = 0) or "osc", "impedance" (motion along span T, the
-    reactions Y_R at zero force), theta_des the quintic rise of 1.5 rad in 2 s
+    generated tick_003_motion: environment_coordinates -> filter_measures (W = 1) ->
+    motion_control (22) with CRANK_GAINS, lambda_R,des = 0) or "osc", "impedance" (motion
+    along span T, the reactions Y_R at zero force), theta_des the quintic rise of 1.5 rad in 2 s
     (``dynamic_environment.CRANK_RISE``), psi_des = 0, from rest at the task's robot.q_reference."""
     from .dynamic_environment import CRANK_RISE, quintic, reference_q
 
@@ -565,14 +565,12 @@ def crank(module: GeneratedModule, task: Task, controller: str, duration: float 
                   e: np.ndarray) -> np.ndarray:
         nonlocal s_prev
         th, th_dot, th_ddot = des(t)
-        ec = module["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
-        fm = module["filter_measures"](s=ec["s"], v_m=ec["v"], F_m=f_meas, W=np.eye(6))
-        s_prev = ec["s"]
-        out = module["motion_control"](
-            q=x.q, q_dot=x.v, s=ec["s"], s_dot=fm["s_dot"], lambda_m=fm["lambda"], **params,
+        out = module["tick_003_motion"](  # fit, filter and law (22) in one call
+            q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=f_meas, W=np.eye(6), **params,
             s_D_des=np.array([th]), s_dot_D_des=np.array([th_dot]),
             s_ddot_D_des=np.array([th_ddot]), s_K_des=np.zeros(1), s_dot_K_des=np.zeros(1),
             s_ddot_K_des=np.zeros(1), lambda_R_des=np.zeros(4), **gains, tau_0=-TAU_0 * x.v)
+        s_prev = out["s"]
         last.update(out)
         return out["tau"]
 
@@ -677,8 +675,9 @@ def spring_plate_scene(task: Task, mu: float, stiff: bool) -> Scene:
 def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                  stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
     """003's spring plate on MuJoCo (module docstring): ``controller`` "force_control" (the
-    generated tick: environment_coordinates -> filter_measures (W = 1) -> force_control (20)
-    with SPRING_PLATE_GAINS) or "osc", "impedance" (the force along n = -e_z); lambda_A,des
+    generated tick_003_force: environment_coordinates -> filter_measures (W = 1) ->
+    force_control (20) with SPRING_PLATE_GAINS) or "osc", "impedance" (the force along
+    n = -e_z); lambda_A,des
     ramped to SPRING_PLATE_PRESS over RAMP s, s_K,des = ``dynamic_environment.PLATE_PATH``'s
     line from PLATE_S0 (5 cm at 2 cm/s after MOVE s), phi_des = 0, lambda_R,des = 0, from
     rest at the task's robot.q_reference on the unloaded plate; friction ``mu``, ``stiff``
@@ -725,15 +724,13 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
                   e: np.ndarray) -> np.ndarray:
         nonlocal s_prev
         s_K, s_K_dot, s_K_ddot = des(t)
-        ec = module["environment_coordinates"](q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6))
-        fm = module["filter_measures"](s=ec["s"], v_m=ec["v"], F_m=f_meas, W=np.eye(6))
-        s_prev = ec["s"]
-        last["w_m"] = np.asarray(ec["s"])[:1]
-        out = module["force_control"](
-            q=x.q, q_dot=x.v, s=ec["s"], s_dot=fm["s_dot"], lambda_m=fm["lambda"], **params,
+        out = module["tick_003_force"](  # fit, filter and law (20) in one call
+            q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=f_meas, W=np.eye(6), **params,
             s_K_des=s_K, s_dot_K_des=s_K_dot, s_ddot_K_des=s_K_ddot,
             lambda_A_des=np.array([s.f_d]), lambda_R_des=np.zeros(2), **gains,
             tau_0=-TAU_0 * x.v)
+        s_prev = out["s"]
+        last["w_m"] = np.asarray(out["s"])[:1]
         last.update(out)
         return out["tau"]
 
