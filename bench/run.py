@@ -76,7 +76,7 @@ TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
                "tick_004": ("contact", "dynamics", "unknown_env_control")}
 # Timed cold as well (timing.h bench_time_cold: 1 ms sleeps, then sleeps and a cache sweep),
 # on both sides: the ticks in every task, dynamics where the task has a tick or is panda's.
-COLD = ("dynamics", "tick_000", "tick_001")
+COLD = ("dynamics", "tick_000", "tick_001", "tick_003_force", "tick_003_motion", "tick_004")
 COLD_CALLS = 1000
 # The sweep reads 1.5 x the last-level cache, at most SWEEP_MAX_BYTES (a 480 MiB L3 would take
 # 80 ms a sample: see docs/performance.md); results.json says whether it covers the LLC.
