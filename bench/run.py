@@ -64,13 +64,19 @@ HEADLINE = {"dynamics": "panda", "decoupled_control": "panda_rod"}
 CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
 # Counted with cachegrind (host-independent): every tick's stages, the fused ticks, dynamics.
 COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
-           "surface_coordinates", "cole_control", "tick_001", "tick_000_special")
+           "surface_coordinates", "cole_control", "tick_001", "tick_000_special",
+           "environment_coordinates", "filter_measures", "force_control", "motion_control",
+           "tick_003_force", "tick_003_motion", "unknown_env_control", "tick_004")
 TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
                "tick_000_special": ("contact", "force_loop", "decoupled_control"),
-               "tick_001": ("surface_coordinates", "cole_control")}
+               "tick_001": ("surface_coordinates", "cole_control"),
+               "tick_003_force": ("environment_coordinates", "filter_measures", "force_control"),
+               "tick_003_motion": ("environment_coordinates", "filter_measures",
+                                   "motion_control"),
+               "tick_004": ("contact", "dynamics", "unknown_env_control")}
 # Timed cold as well (timing.h bench_time_cold: 1 ms sleeps, then sleeps and a cache sweep),
 # on both sides: the ticks in every task, dynamics where the task has a tick or is panda's.
-COLD = ("dynamics", "tick_000", "tick_001")
+COLD = ("dynamics", "tick_000", "tick_001", "tick_003_force", "tick_003_motion", "tick_004")
 COLD_CALLS = 1000
 # The sweep reads 1.5 x the last-level cache, at most SWEEP_MAX_BYTES (a 480 MiB L3 would take
 # 80 ms a sample: see docs/performance.md); results.json says whether it covers the LLC.

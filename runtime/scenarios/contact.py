@@ -214,21 +214,23 @@ def push_scenario(
 ) -> Log:
     """Run 004's task: the task's r vertices (panda_push: one, the tool tip; an edge: two) on a
     plate with unknown mass-spring-damper dynamics; the tip slides on the plate and turns, the
-    controller (13) knows nothing of the plate. u_m commands the tangential acceleration a1^r:
-    the S1 coordinates of the pose PD a_cmd = a_d + kd (v_d - v) + kp e less the tip's
-    acceleration along the constraint, S1 u_m = a_cmd - S2 a2 by least squares (S1 u_m is the
-    orthogonal projection on the freedoms, so the plate's deflection along the normal, which the
-    force channel must allow, never enters; S2 a2 the previous sample's, a2 = Phi22^r (u_f -
-    f2^c) by (15) from the force sensor's alpha and that sample's S2, Phi22^r, u_f; docs/004
-    "Closed loop"; without ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration
-    reaches the path through S1^T S2 a2); u_f the environment-independent force f2^c +
-    (Phi22^r)^-1 a2^r (feed-forward target plus integral action on the measured contact force,
-    per vertex: u_f has r entries, each ``u_f_target``). Logged: the motion channel's error
-    |Pi e| (Pi the orthogonal projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T
-    a_cmd would drive to zero), tangential tracking error, contact force, plate motion, the
-    residuals of (14) and (15), the controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``),
-    the frame's acceleration a^r, the fed-forward S2 a2 (``feedforward``), the plant's state
-    (q, v, y, y_dot) and held torque, the desired pose, velocity and acceleration and the force
+    controller (13) knows nothing of the plate. Each sample is one call of the generated
+    ``tick_004`` (derive/schemes/tick_004.py), which does all of the following but the force
+    integral. u_m commands the tangential acceleration a1^r: the S1 coordinates of the pose PD
+    a_cmd = a_d + kd (v_d - v) + kp e less the tip's acceleration along the constraint,
+    S1 u_m = a_cmd - S2 a2 by least squares (S1 u_m is the orthogonal projection on the
+    freedoms, so the plate's deflection along the normal, which the force channel must allow,
+    never enters; S2 a2 the previous sample's, a2 = Phi22^r (u_f - f2^c) by (15) from the force
+    sensor's alpha and that sample's S2, Phi22^r, u_f; docs/004 "Closed loop"; without
+    ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration reaches the path through
+    S1^T S2 a2); u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward
+    target plus integral action on the measured contact force, per vertex: u_f has r entries,
+    each ``u_f_target``). Logged: the motion channel's error |Pi e| (Pi the orthogonal
+    projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T a_cmd would drive to zero),
+    tangential tracking error, contact force, plate motion, the residuals of (14) and (15), the
+    controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``), the frame's acceleration a^r, the
+    fed-forward S2 a2 (``feedforward``), the plant's state (q, v, y, y_dot) and held torque, the
+    desired pose, velocity and acceleration and the force
     integral."""
     vertices = vertices_of(task)
     contact = task.contact
@@ -245,27 +247,27 @@ def push_scenario(
     r = contact.rank
     integral = np.zeros(r)
     last: dict[str, np.ndarray] = {}
-    feedforward = zeros6  # S2 a2 of the previous sample (none before the first)
+    # the previous sample's S2 Phi_22^r, u_f and measured alpha (no feed-forward before the
+    # first): tick_004's explicit state
+    previous = {"S2_Phi_22_prev": np.zeros((6, r)), "u_f_prev": np.zeros(r),
+                "alpha_meas": np.zeros(r)}
+    tick = module["tick_004"]
+    gains = {"K_P_pose": np.full(6, kp), "K_V_pose": np.full(6, kd)}
 
     def controller(t: float, x: State) -> np.ndarray:
-        nonlocal integral, feedforward
-        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)  # the plate's motion is unknown
-        S1, T2 = c["T"], c["N"].reshape(6, -1)
-        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
+        nonlocal integral, previous
         sn, cn = np.sin(w * t), np.cos(w * t)
         p_d = oMf0[:3, 3] + slide * amp * sn
         v_d = np.concatenate([slide * amp * w * cn, zeros6[:3]])
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
-        e = pose_error(p_d, oMf0[:3, :3], oMf)
-        a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
-        # S1 coordinates of the command less the plate's acceleration (previous sample)
-        u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
-            integral += dt * (f_d - last["alpha"])
+            integral = integral + dt * (f_d - last["alpha"])  # a new array: the log keeps each
         u_f = f_d + force_gain * integral
-        out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
-                                            tau_0=-5.0 * x.v)
+        # the plate's motion is unknown: v_e = 0
+        out = tick(q=x.q, q_dot=x.v, v_e=zeros6, p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d,
+                   **gains, u_f=u_f, **previous, tau_0=-5.0 * x.v)
+        S1, T2, e, u_m = out["S1"], out["T2"].reshape(6, -1), out["e"], out["u_m"]
         dyn = plant.solve(t, x, out["tau"], stabilize=False)
         last["alpha"] = np.array(dyn.alpha, dtype=float)
         a_r = dyn.frame_acceleration  # a^r of Eq. (1): the frame's acceleration
@@ -274,16 +276,18 @@ def push_scenario(
         f2_c = out["S2"].reshape(6, -1).T @ dyn.f_c
         Phi_22 = np.reshape(out["Phi_22_r"], (a2.size, a2.size))
         combined = f2_c + np.linalg.solve(Phi_22, a2)
-        ff = feedforward
-        if plate_feedforward:  # a2 by (15) from the sensor's alpha = f2^c, for the next sample
-            feedforward = plate_acceleration(out, u_f, np.asarray(dyn.alpha, dtype=float))
+        # the sensor's alpha = f2^c for the next sample's a2 by (15)
+        previous = {"S2_Phi_22_prev": (out["S2_Phi_22"].reshape(6, r) if plate_feedforward
+                                       else np.zeros((6, r))),
+                    "u_f_prev": u_f, "alpha_meas": last["alpha"]}
         e_t = e[:3] - normal * (normal @ e[:3])
         # r = 1 (one vertex) logs scalars, r > 1 one entry per vertex
         alpha, u_f_log, combined_log = ((dyn.alpha[0], u_f[0], combined[0]) if r == 1 else
                                         (np.array(dyn.alpha, dtype=float), u_f, combined))
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
-                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r, feedforward=ff,
+                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r,
+                feedforward=out["feedforward"],
                 orientation_error=np.linalg.norm(e[3:]), alpha=alpha, u_f=u_f_log, s=x.y[0],
                 combined=combined_log,
                 motion_residual=relative(a1, u_m),
