@@ -15,7 +15,13 @@ from hybridgen.__main__ import main
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
-from hybridgen.runtime.scenarios.closed_loop import K_P, K_V, StatusTally
+from hybridgen.runtime.scenarios.closed_loop import (
+    K_P,
+    K_V,
+    NotSimulable,
+    StatusTally,
+    unknown_env_loop,
+)
 from hybridgen.runtime.scenarios.common import reference_configuration, start_configuration
 from hybridgen.runtime.scenarios.contact import rod_scenario
 
@@ -143,11 +149,11 @@ def test_simulate_pushes_an_edge_on_the_unknown_plate(tmp_path, capsys):
     """004 on two vertices (ur5_edge's edge, r = 2, its task with unknown_env_control):
     push_scenario sent u_f of one entry whatever r (InputError: 'u_f' must have shape (2,)
     on the TALOS arm and the UR10 with an edge); now one per vertex, and (14), (15) hold on
-    the plant at every sample (2.3e-10 and 2.8e-14 on the UR10)."""
+    the plant at every sample (2.3e-10 and 2.8e-14 on the UR10), through tick_004 on r = 2."""
     text = (ROOT / "tasks" / "ur5_edge.toml").read_text().replace('name = "ur5_edge"',
                                                                     'name = "ur5_edge_push"')
     text = text[:text.index("functions")] + (
-        'functions = ["dynamics", "contact", "unknown_env_control"]\n')
+        'functions = ["dynamics", "contact", "unknown_env_control", "tick_004"]\n')
     path, gen, out = tmp_path / "ur5_edge_push.toml", tmp_path / "gen", tmp_path / "sim"
     path.write_text(text)
     assert main(["codegen", str(path), "--out", str(gen)]) == 0
@@ -160,6 +166,14 @@ def test_simulate_pushes_an_edge_on_the_unknown_plate(tmp_path, capsys):
                      int(DURATION / DT))
         assert residual <= 1e-9, label
     assert not any("returned" in note for note in summary["notes"])  # status 0 throughout
+
+
+def test_push_without_its_fused_tick_is_not_simulable():
+    """A 004 task whose functions lack tick_004 (generated/ur5_edge: contact and
+    decoupled_control) gets NotSimulable naming the function, not a KeyError mid-loop."""
+    task = load_task(ROOT / "tasks" / "ur5_edge.toml")
+    with pytest.raises(NotSimulable, match="tick_004"):
+        unknown_env_loop(task, load(ROOT / "generated" / "ur5_edge"), DT, DURATION)
 
 
 def test_simulate_notes_the_statuses_other_than_ok():

@@ -303,11 +303,15 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
 
 def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
                      duration: float) -> Summary:
-    """004's push on a light plate (1 kg, 2000 N/m, 60 N s/m) the controller does not model."""
+    """004's push on a light plate (1 kg, 2000 N/m, 60 N s/m) the controller does not model,
+    one ``tick_004`` call a sample (``push_scenario``)."""
     contact = task.contact
     if contact is None or contact.normals is None:
         raise NotSimulable(f"task '{task.name}': unknown_env_control needs face-vertex "
                            "contacts ([contact] vertices) for its plant")
+    if "tick_004" not in module:
+        raise NotSimulable(f"task '{task.name}': the push runs 004's fused tick; add "
+                           "\"tick_004\" to functions (beside unknown_env_control)")
     plate = TranslatingEnvironment(1.0, 2000.0, 60.0, -np.asarray(contact.normals[0]))
     log = push_scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V)
     summary = Summary(task.name, "unknown_env_control", dt, duration,
