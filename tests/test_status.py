@@ -154,10 +154,13 @@ BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
     ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
-# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: u_d's angles or the
-# joint angles at 1e200 rad wrap to an arbitrary error e_r, within ROTATION_ERROR_MARGIN of pi
-# for some samples (001).
-WRAPPED_WHEN_SCALED = dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d"))
+# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: q (or u_d's angles) at
+# 1e200 wraps to an arbitrary orientation, and a rotation error within ROTATION_ERROR_MARGIN of
+# pi zeroes the pivot of the laws that compare angles (001) and of the ticks with a pose PD
+# inside.
+MAY_BE_SINGULAR_WHEN_SCALED = {
+    **dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d")),
+    **dict.fromkeys(("tick_000_pd", "tick_004"), ("q",))}
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
@@ -446,6 +449,9 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
     "force_control": _zero_configuration,
     "motion_control": _zero_configuration,
+    "tick_004": _zero_configuration,  # paper 004's push tick: the Panda at q = 0
+    "tick_003_force": _zero_configuration,  # paper 003's fused ticks: the law's J M^-1 J^T
+    "tick_003_motion": _zero_configuration,
     "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
     "parallel_pid_adaptive_gravity": _translational_singular,
     "parallel_output_feedback": _translational_singular,
@@ -660,7 +666,13 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
 # Gamma is affine in s (then one step is exact: ``_fit_is_linear``).
 NOT_CONVERGED_RECIPES: dict[str, Callable[[dict], dict]] = {
     "environment_coordinates": lambda values: values,
+    "tick_003_force": lambda values: values,  # the fused ticks' fit is environment_coordinates'
+    "tick_003_motion": lambda values: values,
 }
+
+
+GAUSS_NEWTON_FIT = {"environment_coordinates", "tick_003_force", "tick_003_motion"}
+"""The functions whose ``converged`` is 003's Gauss-Newton fit (18)-(19)."""
 
 
 def _fit_is_linear(task: str) -> bool:
@@ -688,8 +700,10 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         fn = function(task, fn_name)
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
-        if fn_name == "environment_coordinates" and _fit_is_linear(task):
-            assert (status == CODE["OK"]).all(), status  # Gauss-Newton is exact in one step
+        if fn_name in GAUSS_NEWTON_FIT and _fit_is_linear(task):
+            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque
+            allowed = [CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            assert np.isin(status, allowed).all(), status
             continue
         assert (status == CODE["NOT_CONVERGED"]).all(), status
         assert np.isfinite(out).all() and (out != FILL).any()
@@ -756,10 +770,10 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         if singular:
             assert_refused(status, out, "SINGULAR", fn, samples)
             continue
-        wrapped = ([CODE["SINGULAR"]] if port.name in WRAPPED_WHEN_SCALED.get(fn_name, ())
-                   else [])
+        rotated = ([CODE["SINGULAR"]]
+                   if port.name in MAY_BE_SINGULAR_WHEN_SCALED.get(fn_name, ()) else [])
         assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned
-                       + wrapped).all(), status
+                       + rotated).all(), status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])

@@ -709,16 +709,16 @@ def test_push_with_tip_friction_a2_from_the_full_wrench():
     and a2 = Phi22^r (u_f - S2^T f_c) from the sensor's wrench equals the plant's T2^T a^r
     to 1e-9 m/s^2 (measured 2e-14 against a2 up to 4.8 m/s^2), where the normal reading's
     Phi22^r (u_f - alpha) misses S2^T f_t (off by > 1 m/s^2; measured 3.5). The path (0.9 s,
-    tangential error after 0.5 s): feeding forward a2 alone leaves the friction's -Phi11 f1^c
-    in the motion channel (measured 4.6 mm mean); the whole Phi^r (T2 u_f - f_c)
-    (``contact_acceleration``) removes it to one sample's change, below a tenth of that
-    (measured 0.035 mm on 1.5 s runs)."""
+    tangential error after 0.5 s): tick_004 fed the normal reading (f_meas = T2 alpha, S2 a2
+    from alpha) leaves the friction's -Phi11 f1^c in the motion channel and adds alpha's miss
+    (measured 7.8 mm mean on 1.5 s runs); fed the whole wrench, Phi^r (T2 u_f - f_c) removes
+    both to one sample's change, below a tenth of that (measured 0.035 mm)."""
     task = load_task(ROOT / "tasks" / "panda_push.toml")
     module = load(ROOT / "generated" / "panda_push")
     plate = PLATES["light soft plate"]
     logs = {s: push_scenario(module, task, plate, duration=0.9, friction=(0.3, 5.0),
-                             plate_sensor=s) for s in ("wrench", "full")}
-    log = logs["wrench"]
+                             plate_sensor=s) for s in ("normal", "full")}
+    log = logs["normal"]
     a2 = log["a2"]
     wrench_error = float(np.abs(log["a2_wrench"] - a2).max())
     normal_error = float(np.abs(log["a2_normal"] - a2).max())
@@ -729,12 +729,12 @@ def test_push_with_tip_friction_a2_from_the_full_wrench():
     assert normal_error > 1.0, normal_error
     late = log["t"] >= 0.5
     path = {s: float(lg["tangential_error"][late].mean()) for s, lg in logs.items()}
-    assert path["full"] < 0.1 * path["wrench"], path
+    assert path["full"] < 0.1 * path["normal"], path
 
 
 def test_push_friction_input_is_checked():
-    """A negative friction coefficient, a zero slip speed and an unknown plate_sensor: a
-    ValueError naming the field."""
+    """A negative friction coefficient, a zero slip speed, an unknown plate_sensor and
+    "wrench" (S2 a2 alone, which tick_004 cannot express): a ValueError naming the field."""
     from hybridgen.runtime.simulation import Vertex
 
     for field, kwargs in (("mu", {"mu": -0.1}), ("viscous", {"viscous": -1.0}),
@@ -743,6 +743,7 @@ def test_push_friction_input_is_checked():
             Vertex([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], **kwargs)
     task = load_task(ROOT / "tasks" / "panda_push.toml")
     module = load(ROOT / "generated" / "panda_push")
-    with pytest.raises(ValueError, match="plate_sensor"):
-        push_scenario(module, task, PLATES["light soft plate"], duration=0.01,
-                      plate_sensor="alpha")
+    for sensor in ("alpha", "wrench"):
+        with pytest.raises(ValueError, match="plate_sensor"):
+            push_scenario(module, task, PLATES["light soft plate"], duration=0.01,
+                          plate_sensor=sensor)

@@ -215,7 +215,9 @@ def contact_acceleration(out: dict[str, np.ndarray], T2: np.ndarray, u_f: np.nda
 
 
 PLATE_SENSORS = ("wrench", "normal", "full")  # plate_acceleration on f_c or T2 alpha, or
-# contact_acceleration on f_c
+# contact_acceleration on f_c (the MuJoCo push)
+TICK_SENSORS = ("full", "normal")  # tick_004's f_meas: f_c or T2 alpha (S2 a2 alone from f_c,
+# "wrench", is no Phi^r (T2 u_f - f_meas))
 
 
 def push_scenario(
@@ -235,31 +237,34 @@ def push_scenario(
 ) -> Log:
     """Run 004's task: the task's r vertices (panda_push: one, the tool tip; an edge: two) on a
     plate with unknown mass-spring-damper dynamics; the tip slides on the plate and turns, the
-    controller (13) knows nothing of the plate. u_m commands the tangential acceleration a1^r:
-    the S1 coordinates of the pose PD a_cmd = a_d + kd (v_d - v) + kp e less the tip's
-    acceleration along the constraint, S1 u_m = a_cmd - S2 a2 by least squares (S1 u_m is the
-    orthogonal projection on the freedoms, so the plate's deflection along the normal, which the
-    force channel must allow, never enters; S2 a2 the previous sample's, a2 = Phi22^r (u_f -
-    f2^c) by (15) with f2^c = S2^T f_c from the sensor's contact wrench f_c
-    (``plate_sensor`` "wrench"; "normal": from T2 alpha, its normal reading only, which misses
-    the friction's share) and that sample's S2, Phi22^r, u_f; "full", the default: the whole
-    Phi^r (T2 u_f - f_c), ``contact_acceleration``, which adds the friction's -S1 Phi11 f1^c;
-    the same frictionless; docs/004 "Closed loop", "Friction at the tip"; without
-    ``plate_feedforward`` S1 u_m = a_cmd and the plate's acceleration reaches the path through
-    S1^T S2 a2); ``friction`` (Coulomb mu, viscous N s/m) at every vertex of the plant
-    (``Vertex``; the controller does not know it); u_f the environment-independent force f2^c +
-    (Phi22^r)^-1 a2^r (feed-forward target plus integral action on the measured contact force,
-    per vertex: u_f has r entries, each ``u_f_target``). Logged: the motion channel's error
-    |Pi e| (Pi the orthogonal projection on span S1), |T1^T e| (``t1_error``, what u_m = T1^T
-    a_cmd would drive to zero), tangential tracking error, contact force, plate motion, the
-    residuals of (14) and (15), the controlled force f2^c + (Phi22^r)^-1 a2^r (``combined``),
-    the frame's acceleration a^r, the fed-forward S2 a2 (``feedforward``), the tip's a2 = T2^T
-    a^r (``a2``) and its estimates from the wrench and from alpha (``a2_wrench``,
-    ``a2_normal``: Phi22^r (u_f - f2^c) with f2^c = S2^T f_c or alpha), the plant's state
-    (q, v, y, y_dot) and held torque, the desired pose, velocity and acceleration and the force
+    controller (13) knows nothing of the plate. Each sample is one call of the generated
+    ``tick_004`` (derive/schemes/tick_004.py), which does all of the following but the force
+    integral. u_m commands the tangential acceleration a1^r: the S1 coordinates of the pose PD
+    a_cmd = a_d + kd (v_d - v) + kp e less the part of a^r that u_m does not set,
+    S1 u_m = a_cmd - ff by least squares (S1 u_m is the orthogonal projection on the freedoms,
+    so the plate's deflection along the normal, which the force channel must allow, never
+    enters; ff = Phi^r (T2 u_f - f_meas) the previous sample's, by (1) under (13), with that
+    sample's Phi^r, u_f and the sensor's wrench f_meas: ``plate_sensor`` "full" the plant's
+    contact wrench f_c (the plate's S2 a2 and the friction's -S1 Phi11 f1^c), "normal" T2
+    alpha, its normal reading only (S2 a2 with a2 = Phi22^r (u_f - alpha) by (15), which misses
+    the friction's share), the same frictionless; docs/004 "Closed loop", "Friction at the
+    tip"; without ``plate_feedforward`` the tick's state stays zero, S1 u_m = a_cmd and the
+    plate's acceleration reaches the path through S1^T S2 a2); ``friction`` (Coulomb mu,
+    viscous N s/m) at every vertex of the plant (``Vertex``; the controller does not know it);
+    u_f the environment-independent force f2^c + (Phi22^r)^-1 a2^r (feed-forward target plus
+    integral action on the measured contact force, per vertex: u_f has r entries, each
+    ``u_f_target``). Logged: the motion channel's error |Pi e| (Pi the orthogonal projection on
+    span S1), |T1^T e| (``t1_error``, what u_m = T1^T a_cmd would drive to zero), tangential
+    tracking error, contact force, plate motion, the residuals of (14) and (15), the controlled
+    force f2^c + (Phi22^r)^-1 a2^r (``combined``), the frame's acceleration a^r, the fed-forward
+    ff (``feedforward``), the tip's a2 = T2^T a^r (``a2``) and its estimates from the wrench and
+    from alpha (``a2_wrench``, ``a2_normal``: Phi22^r (u_f - f2^c) with f2^c = S2^T f_c or
+    alpha), the plant's state (q, v, y, y_dot) and held torque, the desired pose, velocity and
+    acceleration and the force
     integral."""
-    if plate_sensor not in PLATE_SENSORS:
-        raise ValueError(f"plate_sensor must be one of {PLATE_SENSORS}, got {plate_sensor!r}")
+    if plate_sensor not in TICK_SENSORS:
+        raise ValueError(f"plate_sensor must be one of {TICK_SENSORS} (tick_004's f_meas), got "
+                         f"{plate_sensor!r}")
     vertices = [Vertex(v.position, v.normal, v.release_time, *friction)
                 for v in vertices_of(task)]
     contact = task.contact
@@ -276,52 +281,52 @@ def push_scenario(
     r = contact.rank
     integral = np.zeros(r)
     last: dict[str, np.ndarray] = {}
-    feedforward = zeros6  # S2 a2 of the previous sample (none before the first)
+    # tick_004's explicit state: the previous sample's Phi^r, Phi^r T2 u_f and measured wrench
+    # (zeros before the first, and throughout without plate_feedforward: no feed-forward)
+    previous = {"Phi_r_prev": np.zeros((6, 6)), "Phi_r_T2_u_f_prev": zeros6, "f_meas": zeros6}
+    keep = 1.0 if plate_feedforward else 0.0
+    tick = module["tick_004"]
+    gains = {"K_P_pose": np.full(6, kp), "K_V_pose": np.full(6, kd)}
 
     def controller(t: float, x: State) -> np.ndarray:
-        nonlocal integral, feedforward
-        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)  # the plate's motion is unknown
-        S1, T2 = c["T"], c["N"].reshape(6, -1)
-        oMf = module["dynamics"](q=x.q, q_dot=x.v)["oMf"]
+        nonlocal integral, previous
         sn, cn = np.sin(w * t), np.cos(w * t)
         p_d = oMf0[:3, 3] + slide * amp * sn
         v_d = np.concatenate([slide * amp * w * cn, zeros6[:3]])
         a_d = np.concatenate([-slide * amp * w * w * sn, zeros6[:3]])
-        e = pose_error(p_d, oMf0[:3, :3], oMf)
-        a_cmd = a_d + kd * (v_d - c["theta"]) + kp * e
-        # S1 coordinates of the command less the plate's acceleration (previous sample)
-        u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
         f_d = u_f_target(t)
         if "alpha" in last:  # integral action on the measured contact force (previous sample)
-            integral += dt * (f_d - last["alpha"])
+            integral = integral + dt * (f_d - last["alpha"])  # a new array: the log keeps each
         u_f = f_d + force_gain * integral
-        out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
-                                            tau_0=-5.0 * x.v)
+        # the plate's motion is unknown: v_e = 0
+        out = tick(q=x.q, q_dot=x.v, v_e=zeros6, p_d=p_d, R_d=oMf0[:3, :3], v_d=v_d, a_d=a_d,
+                   **gains, u_f=u_f, **previous, tau_0=-5.0 * x.v)
+        S1, T2, e, u_m = out["S1"], out["T2"].reshape(6, -1), out["e"], out["u_m"]
         dyn = plant.solve(t, x, out["tau"], stabilize=False)
         last["alpha"] = np.array(dyn.alpha, dtype=float)
         a_r = dyn.frame_acceleration  # a^r of Eq. (1): the frame's acceleration
         a1 = out["T1"].T @ a_r
         a2 = T2.T @ a_r
-        f2_c = out["S2"].reshape(6, -1).T @ dyn.f_c
+        S2 = out["S2"].reshape(6, -1)
+        f2_c = S2.T @ dyn.f_c
         Phi_22 = np.reshape(out["Phi_22_r"], (a2.size, a2.size))
         combined = f2_c + np.linalg.solve(Phi_22, a2)
-        ff = feedforward
-        alpha_now = np.asarray(dyn.alpha, dtype=float)
-        sensed = {"wrench": dyn.f_c, "normal": T2 @ alpha_now}
-        a2_hat = {k: Phi_22 @ (u_f - out["S2"].reshape(6, -1).T @ f) for k, f in sensed.items()}
-        if plate_feedforward and plate_sensor == "full":
-            feedforward = contact_acceleration(out, T2, u_f, dyn.f_c)
-        elif plate_feedforward:  # a2 by (15) from the sensor, for the next sample
-            feedforward = plate_acceleration(out, u_f, sensed[plate_sensor])
+        sensed = {"full": dyn.f_c, "normal": T2 @ last["alpha"]}
+        a2_hat = {k: Phi_22 @ (u_f - S2.T @ f) for k, f in sensed.items()}
+        # the next sample's ff = Phi^r (T2 u_f - f_meas): this sample's Phi^r, T2 u_f, wrench
+        previous = {"Phi_r_prev": out["Phi_r"].reshape(6, 6) * keep,
+                    "Phi_r_T2_u_f_prev": out["Phi_r_T2_u_f"] * keep,
+                    "f_meas": sensed[plate_sensor]}
         e_t = e[:3] - normal * (normal @ e[:3])
         # r = 1 (one vertex) logs scalars, r > 1 one entry per vertex
         alpha, u_f_log, combined_log = ((dyn.alpha[0], u_f[0], combined[0]) if r == 1 else
                                         (np.array(dyn.alpha, dtype=float), u_f, combined))
         log.add(t=t, tangential_error=np.linalg.norm(e_t), pose_error=np.linalg.norm(e[:3]),
                 motion_channel_error=np.linalg.norm(S1 @ np.linalg.lstsq(S1, e, rcond=None)[0]),
-                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r, feedforward=ff,
+                t1_error=np.linalg.norm(out["T1"].T @ e), a_r=a_r,
+                feedforward=out["feedforward"],
                 orientation_error=np.linalg.norm(e[3:]), alpha=alpha, u_f=u_f_log, s=x.y[0],
-                combined=combined_log, a2=a2, a2_wrench=a2_hat["wrench"],
+                combined=combined_log, a2=a2, a2_wrench=a2_hat["full"],
                 a2_normal=a2_hat["normal"],
                 motion_residual=relative(a1, u_m),
                 force_residual=relative(combined, u_f), **_plant_record(x, out["tau"]),
