@@ -669,6 +669,32 @@ def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
     return cs.if_else(inside, 1, 0)
 
 
+def integral_hold(task: Task, z: cs.SX, z_plus: cs.SX, torque_per_z: cs.SX) -> cs.SX:
+    """z_next of a force integrator with anti-windup (conditional integration, docs/safety.md
+    "Anti-windup"): entry i takes the step z_plus_i where the integral term's own torque
+    torque_per_z[:, i] z_plus_i (nv, e.g. J^T N_i k_i for 000's Fig. 5) is within every finite
+    effort limit L_j, or where the step does not grow |z_i| (|z_plus_i| <= |z_i|); else it keeps
+    z_i. From inside, |z_i| never exceeds the bound
+
+        |k_i z_i| <= alpha_max,i(q) = min_j L_j / |(J^T N_i)_j|,
+
+    the largest force along column i that the joints can produce on their own before one of
+    them is at its limit: beyond it the integral asks for a force no joint can give (contact
+    lost, an unreachable force reference) and would wind up (panda_rod's force_loop fed one
+    measurement for 2000 ticks: |z| 0.82 -> 55 N s). Inside the bound z_next = z_plus exactly
+    (a select, no arithmetic on z_plus). No division: an entry of torque_per_z may be 0."""
+    limits = np.array(effort_limits(task))
+    finite = np.flatnonzero(np.isfinite(limits)).tolist()
+    if not finite:
+        return z_plus
+    rows = []
+    for i in range(z.numel()):
+        excess = cs.fabs(torque_per_z[finite, i] * z_plus[i]) - sx(limits[finite])
+        grows = cs.fabs(z_plus[i]) > cs.fabs(z[i])
+        rows.append(cs.if_else(cs.logic_and(cs.mmax(excess) > 0, grows), z[i], z_plus[i]))
+    return cs.vertcat(*rows)
+
+
 def build_dynamics(robot: Robot) -> Derived:
     """dynamics(q[nq], q_dot[nv]) -> (M[nv x nv], h[nv], g[nv], oMf[4x4], J[6 x nv],
     J_dot_q_dot[6]).

@@ -136,3 +136,93 @@ def test_an_angle_error_near_pi_is_refused(task, fn_name, angle):
     safe = _block(fn, out, "tau_safe")
     assert np.isfinite(safe).all() and safe[1:].any()
     assert not _block(fn, out, "tau")[1:].any()
+
+
+def _effort(fn) -> np.ndarray:
+    return np.array(next(p for p in fn.spec["outputs"] if p["name"] == "tau")["limits"], float)
+
+
+@pytest.mark.parametrize("fn_name", ["tick_000", "tick_000_special", "tick_000_pd"])
+def test_force_integral_is_held_at_the_effort_bound(fn_name):
+    """Anti-windup of 000's fused ticks (derive.robot.integral_hold): z_i takes its step
+    z + dt e while |k_i z_i| <= alpha_max,i(q) = min_j L_j / |(J^T N_i)_j| (the force along
+    column i the joints can give before one is at its limit), bit for bit the separate
+    force_loop's z_next; just beyond the bound a step that grows |z_i| is held (z_next = z),
+    one that shrinks it is taken. Before 2026-12-15 panda_rod's z wound without bound (the
+    valid sample fed back 20000 ticks: |k_i z| 56 N and held now, 0.82 -> 55 N s in 2000
+    ticks of force_loop, status 0)."""
+    task = "panda_rod"
+    fn = ts.function(task, fn_name)
+    base = ts.valid_inputs(fn)[0]
+    status, out = ts.c_batch(task, fn, [base])
+    assert status[0] >= 0
+    N = _block(fn, out, "N")[0].reshape(6, -1, order="F")
+    e = np.asarray(base["alpha_d"], float) - _block(fn, out, "alpha_meas")[0]
+    dt, k_i = float(np.ravel(base["dt"])[0]), np.asarray(base["k_i"], float)
+    z0 = np.asarray(base["z"], float)
+    assert np.array_equal(_block(fn, out, "z_next")[0], z0 + dt * e)
+    loop = ts.function(task, "force_loop")
+    values = {**base, "N": N, "theta": _block(fn, out, "theta")[0]}
+    if all(p.name in values for p in loop.inputs):  # tick_000_special folds Lambda_0o
+        _, lout = ts.c_batch(task, loop, [values])
+        assert np.array_equal(_block(loop, lout, "z_next")[0], _block(fn, out, "z_next")[0])
+    dyn = ts.function(task, "dynamics")
+    _, dout = ts.c_batch(task, dyn, [{"q": base["q"], "q_dot": base["q_dot"]}])
+    J = _block(dyn, dout, "J")[0].reshape(6, -1, order="F")
+    alpha_max = (_effort(fn)[:, None] / np.abs(J.T @ N)).min(axis=0)
+    for scale, held in ((1 - 1e-6, False), (1 + 1e-6, True)):
+        # z at the bound, minus the step, so that z + dt e lands at scale * alpha_max / k_i
+        z = np.sign(e) * scale * alpha_max / k_i - dt * e
+        status, out = ts.c_batch(task, fn, [{**base, "z": z}, {**base, "z": -z}])
+        assert (status >= 0).all(), status
+        z_next = _block(fn, out, "z_next")
+        assert np.array_equal(z_next[0], z if held else z + dt * e), (scale, z_next[0], z)
+        assert np.array_equal(z_next[1], -z + dt * e)  # unwinding is never held
+
+
+@pytest.mark.parametrize("fn_name", ["cole_control", "tick_001"])
+def test_cole_force_integral_does_not_wind_up(fn_name):
+    """001's z (e_f + k_f int e_f = 0, (23)) is held by the same rule (the integral's torque
+    J^T B k_f z within the effort limits): ur5_figure8's valid sample fed back (dt = 0.093 s)
+    holds |k_f z| at 310 N (z = 169 N s) from about tick 2060 on (before: 0.05 -> 163 N s in
+    2000 ticks and growing). The test starts 150 N s along the error and feeds back 600
+    ticks; the first tick from the sample's own z is z + dt e_f exactly."""
+    task = "ur5_figure8"
+    fn = ts.function(task, fn_name)
+    base = ts.valid_inputs(fn)[0]
+    dt = float(np.ravel(base["dt"])[0])
+    _, out = ts.c_batch(task, fn, [base])
+    e_f = _block(fn, out, "e_f")[0]
+    assert np.array_equal(_block(fn, out, "z_next")[0], base["z"] + dt * e_f)
+    z = np.asarray(base["z"], float) + 150 * np.sign(e_f)
+    history = []
+    for _ in range(600):
+        status, out = ts.c_batch(task, fn, [{**base, "z": z}])
+        assert status[0] >= 0
+        z = _block(fn, out, "z_next")[0]
+        history.append(z)
+    assert np.array_equal(history[-1], history[-100]), (history[-100], history[-1])
+    assert np.abs(history[-1]).max() < 200, history[-1]
+
+
+def test_a_pose_error_near_pi_is_refused_in_the_003_fit():
+    """003's environment_coordinates wraps the pose error of each Gauss-Newton step to
+    (-pi, pi]; a guess of ur5_crank's handle yaw psi (s_K) pi - 0.05 off converged to psi, one
+    pi + 0.05 off to psi + 2 pi (status >= 0 both: e_K of the laws then jumps by 2 pi). Now a
+    step whose wrapped angle is within ROTATION_ERROR_MARGIN of pi is SINGULAR; pi - 0.2 off
+    is accepted and converges to psi."""
+    task = "ur5_crank"
+    fn = ts.function(task, "environment_coordinates")
+    margin = ts.MANIFESTS[task]["contract"]["tolerances"]["rotation_error_margin"]
+    base = ts.valid_inputs(fn)[0]
+    _, out = ts.c_batch(task, fn, [base])
+    s = _block(fn, out, "s")[0]
+    samples = []
+    for offset in (np.pi - 2 * margin, np.pi - margin / 2, np.pi + margin / 2):
+        guess = s.copy()
+        guess[1] += offset
+        samples.append({**base, "s_guess": guess})
+    status, out = ts.c_batch(task, fn, samples)
+    assert status[0] >= 0 and status[1] == status[2] == ts.CODE["SINGULAR"], status
+    assert _block(fn, out, "s")[0, 1] == pytest.approx(s[1], abs=1e-9)
+    assert not _block(fn, out, "s")[1:].any()

@@ -156,8 +156,10 @@ SINGULAR_WHEN_SCALED = dict.fromkeys(
     ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
 # Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: u_d's angles or the
 # joint angles at 1e200 rad wrap to an arbitrary error e_r, within ROTATION_ERROR_MARGIN of pi
-# for some samples (001).
-WRAPPED_WHEN_SCALED = dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d"))
+# for some samples (001); 003's fit: a guess s_guess at 1e200 leaves a wrapped pose error of a
+# Gauss-Newton step anywhere in (-pi, pi].
+WRAPPED_WHEN_SCALED = {**dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d")),
+                       "environment_coordinates": ("q", "s_guess")}
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])

@@ -41,6 +41,7 @@ from ..robot import (
     PORT_Q,
     PORT_Q_DOT,
     SymbolicRobot,
+    integral_hold,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
@@ -476,7 +477,8 @@ def cole_outputs(sig: Signature, task: Task, spec: SurfaceSpec, li: LawInputs, p
     lam = BtB.solve(cs.mtimes(d.B.T, cs.mtimes(pose.P_T, li.f_meas)))
     e_r, e_rd = wrap_angles(li.u_d - u, spec.angle_parameters), li.u_dot_d - u_dot
     e_f = li.lambda_d - lam
-    z_next = li.z + li.dt * e_f
+    z_next = integral_hold(task, li.z, li.z + li.dt * e_f,
+                           li.k_f * cs.mtimes(pose.J.T, d.B))  # anti-windup, docs/safety.md
     tau = (cs.mtimes(d.M, cs.mtimes(d.H, li.u_ddot_d + li.k_v * e_rd + li.k_p * e_r)) + d.N_cal
            + cs.mtimes(pose.J.T, cs.mtimes(d.B, li.lambda_d + li.k_f * z_next)))
     torque_command(sig, task, li.q, li.q_dot, tau, PORT_TAU)

@@ -49,6 +49,7 @@ from ..robot import (
     rpy_from_rotation,
     torque_command,
     wrap_angles,
+    wrap_margin,
 )
 from ..surfaces import matrix_to_casadi
 
@@ -58,6 +59,9 @@ if TYPE_CHECKING:
 GAUSS_NEWTON_ITERATIONS = 10
 GAUSS_NEWTON_TOLERANCE = 1e-10
 """Largest |Δs| entry (m or rad) of the last Gauss–Newton step for ``converged`` = 1."""
+POSE_ANGLES = (False,) * 3 + (True,) * 3
+"""The angle rows of a pose [position; roll-pitch-yaw]: wrapped, and within
+ROTATION_ERROR_MARGIN of pi refused (``wrap_margin``)."""
 
 
 def environment_spec(task: Task) -> EnvironmentSpec:
@@ -449,7 +453,12 @@ def build_environment_coordinates(task: Task) -> Derived:
     from s_guess (the previous tick's estimate), Γ_s = ∂Γ/∂s; p_m = k(q) (position and
     roll-pitch-yaw), v = J q̇ (the measured twist for filter_measures); residual = |δ|_A at
     the result; iterations = the steps larger than GAUSS_NEWTON_TOLERANCE; converged = 1 when
-    the last step is within it (else status NOT_CONVERGED, outputs the last iterate)."""
+    the last step is within it (else status NOT_CONVERGED, outputs the last iterate).
+    pivot_ratio is 0 where an angle entry of a step's wrapped δ is within
+    ROTATION_ERROR_MARGIN of pi (``wrap_margin``, as 000's tick_000_pd and 001's e_r): there
+    the step turns around (ur5_crank: a guess of the handle's yaw psi = s_K pi -+ 0.05 off
+    converges to psi or psi + 2 pi, and the laws' e_K = s_K,des - s_K jumps by 2 pi), so the
+    call is SINGULAR."""
     spec = environment_spec(task)
     robot = task.robot
     sig = Signature("environment_coordinates")
@@ -470,7 +479,7 @@ def build_environment_coordinates(task: Task) -> Derived:
     def error(s: cs.SX) -> tuple[cs.SX, cs.SX]:
         G, G_s = fit(s)
         delta = p_m - G
-        return wrap_angles(delta, (False,) * 3 + (True,) * 3), G_s
+        return wrap_angles(delta, POSE_ANGLES), G_s
 
     s, pivots, iterations, step = s_guess, [], cs.SX(0), cs.SX(0)
     for _ in range(GAUSS_NEWTON_ITERATIONS):
@@ -478,7 +487,7 @@ def build_environment_coordinates(task: Task) -> Derived:
         AG = cs.mtimes(cs.diag(A), G_s)
         K = Cholesky(cs.mtimes(G_s.T, AG))
         ds = K.solve(cs.mtimes(AG.T, delta))
-        pivots.append(K.pivot_ratio)
+        pivots.append(min_ratio(K.pivot_ratio, wrap_margin(delta, POSE_ANGLES)))  # step at pi
         step = cs.norm_inf(ds)
         iterations += cs.if_else(step > GAUSS_NEWTON_TOLERANCE, 1, 0)
         s = s + ds

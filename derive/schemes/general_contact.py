@@ -52,6 +52,7 @@ from ..robot import (
     PORT_TAU_0,
     OperationalSpace,
     SymbolicRobot,
+    integral_hold,
     operational_space,
     requires_operational_space,
     torque_command,
@@ -545,11 +546,18 @@ def force_filter(N: cs.SX, L0o: cs.SX, f_meas: cs.SX) -> tuple[cs.SX, cs.SX]:
 
 
 def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d: cs.SX,
-                     z: cs.SX, k_p: cs.SX, k_i: cs.SX, dt: cs.SX) -> ForceLoopTerms:
-    """``build_force_loop``'s terms for the contact normals N and relative velocity theta."""
+                     z: cs.SX, k_p: cs.SX, k_i: cs.SX, dt: cs.SX, *,
+                     held_by: tuple[Task, cs.SX] | None = None) -> ForceLoopTerms:
+    """``build_force_loop``'s terms for the contact normals N and relative velocity theta.
+    ``held_by`` = (task, J): a tick that knows the frame Jacobian J (6 x nv) holds z where the
+    integral's own torque J^T N_i k_i z+_i would exceed an effort limit (anti-windup,
+    ``robot.integral_hold``); the separate force_loop has no J and integrates freely."""
     alpha_meas, pivot_ratio = force_filter(N, L0o, f_meas)
     e = alpha_d - alpha_meas
     z_next = z + dt * e
+    if held_by is not None:
+        task, J = held_by
+        z_next = integral_hold(task, z, z_next, cs.mtimes(J.T, N) * cs.repmat(k_i.T, J.size2(), 1))
     return ForceLoopTerms(alpha_meas, cs.mtimes(N, alpha_d + k_p * e + k_i * z_next), z_next,
                           cs.dot(theta, f_meas), cs.dot(theta, cs.mtimes(N, alpha_meas)),
                           pivot_ratio, force_loop_stability(k_p, k_i, dt))

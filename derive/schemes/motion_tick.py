@@ -84,7 +84,8 @@ def build_tick_000_pd(task: Task) -> Derived:
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     sym = SymbolicRobot(task.robot, q)
     c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
-    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs)
+    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,
+                             held_by=(task, sym.frame_jacobian()))  # anti-windup
     oMf = sym.frame_placement()
     e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
     e = cs.vertcat(p_d - oMf.p, e_R)

@@ -77,6 +77,8 @@ extern "C" {
 #define casadi_f3 CASADI_PREFIX(f3)
 #define casadi_f4 CASADI_PREFIX(f4)
 #define casadi_f5 CASADI_PREFIX(f5)
+#define casadi_fabs CASADI_PREFIX(fabs)
+#define casadi_fmax CASADI_PREFIX(fmax)
 #define casadi_s0 CASADI_PREFIX(s0)
 #define casadi_s1 CASADI_PREFIX(s1)
 #define casadi_s2 CASADI_PREFIX(s2)
@@ -103,6 +105,24 @@ extern "C" {
 #endif
 
 casadi_real casadi_sq(casadi_real x) { return x*x;}
+
+casadi_real casadi_fabs(casadi_real x) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>0 ? x : -x;
+#else
+  return fabs(x);
+#endif
+}
+
+casadi_real casadi_fmax(casadi_real x, casadi_real y) {
+/* Pre-c99 compatibility */
+#if __STDC_VERSION__ < 199901L
+  return x>y ? x : y;
+#else
+  return (x > y || y != y) ? x : y; /* fmax: a NaN argument loses */
+#endif
+}
 
 /* Configuration this file was compiled with */
 CASADI_SYMBOL_EXPORT void cartesian3_peg__casadi_version(int* major, int* minor, int* patch) {
@@ -666,79 +686,110 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   casadi_real a12, a13;
   a00=hg_arg5[0];
   a01=hg_arg10[0];
-  a02=hg_arg7[0];
-  a03=hg_arg11[0];
-  a04=hg_arg6[0];
-  a05=(a00-a04);
-  a06=(a03*a05);
-  a02=(a02+a06);
-  a06=(a01*a02);
-  a00=(a00+a06);
+  a02=0.;
+  a03=hg_arg7[0];
+  a04=hg_arg11[0];
+  a05=hg_arg6[0];
+  a06=(a00-a05);
+  a07=(a04*a06);
+  a07=(a03+a07);
+  a08=(a01*a07);
+  a08=casadi_fabs(a08);
+  a09=200.;
+  a08=(a08-a09);
+  a10=-200.;
+  a08=casadi_fmax(a08,a10);
+  a08=casadi_fmax(a08,a10);
+  a08=(a02<a08);
+  a11=casadi_fabs(a03);
+  a12=casadi_fabs(a07);
+  a11=(a11<a12);
+  a08=(a08&&a11);
+  a03=(a08?a03:0);
+  a08=(!a08);
+  a08=(a08?a07:0);
+  a03=(a03+a08);
+  a08=(a01*a03);
+  a00=(a00+a08);
   if (hg_res0) hg_res0[0]=a00;
-  a06=hg_arg5[1];
+  a08=hg_arg5[1];
   a07=hg_arg7[1];
-  a08=hg_arg6[1];
-  a09=(a06-a08);
-  a03=(a03*a09);
-  a07=(a07+a03);
+  a11=hg_arg6[1];
+  a12=(a08-a11);
+  a04=(a04*a12);
+  a04=(a07+a04);
+  a13=(a01*a04);
+  a13=casadi_fabs(a13);
+  a13=(a13-a09);
+  a13=casadi_fmax(a10,a13);
+  a13=casadi_fmax(a13,a10);
+  a02=(a02<a13);
+  a13=casadi_fabs(a07);
+  a10=casadi_fabs(a04);
+  a13=(a13<a10);
+  a02=(a02&&a13);
+  a07=(a02?a07:0);
+  a02=(!a02);
+  a02=(a02?a04:0);
+  a07=(a07+a02);
   a01=(a01*a07);
-  a06=(a06+a01);
-  if (hg_res0) hg_res0[1]=a06;
+  a08=(a08+a01);
+  if (hg_res0) hg_res0[1]=a08;
   a01=hg_arg4[0];
-  a03=hg_arg9[0];
-  a10=hg_arg3[0];
-  a11=hg_arg1[2];
-  a10=(a10-a11);
-  a03=(a03*a10);
-  a01=(a01+a03);
-  a03=hg_arg8[0];
-  a10=hg_arg2[0];
-  a12=5.0000000000000000e-01;
-  a13=hg_arg0[2];
-  a12=(a12+a13);
-  a13=-2.0000000000000001e-01;
-  a12=(a12+a13);
-  a10=(a10-a12);
-  a03=(a03*a10);
-  a01=(a01+a03);
-  a03=9.8100000000000005e+00;
-  a01=(a01+a03);
+  a02=hg_arg9[0];
+  a04=hg_arg3[0];
+  a13=hg_arg1[2];
+  a04=(a04-a13);
+  a02=(a02*a04);
+  a01=(a01+a02);
+  a02=hg_arg8[0];
+  a04=hg_arg2[0];
+  a10=5.0000000000000000e-01;
+  a09=hg_arg0[2];
+  a10=(a10+a09);
+  a09=-2.0000000000000001e-01;
+  a10=(a10+a09);
+  a04=(a04-a10);
+  a02=(a02*a04);
+  a01=(a01+a02);
+  a02=9.8100000000000005e+00;
+  a01=(a01+a02);
   if (hg_res0) hg_res0[2]=a01;
   if (hg_res1) hg_res1[0]=a00;
-  if (hg_res1) hg_res1[1]=a06;
+  if (hg_res1) hg_res1[1]=a08;
   if (hg_res1) hg_res1[2]=a01;
   a01=140.;
-  a06=hg_arg1[0];
-  a01=(a01*a06);
+  a08=hg_arg1[0];
+  a01=(a01*a08);
   a01=(-a01);
   if (hg_res2) hg_res2[0]=a01;
   a01=60.;
-  a06=hg_arg1[1];
-  a01=(a01*a06);
+  a08=hg_arg1[1];
+  a01=(a01*a08);
   a01=(-a01);
   if (hg_res2) hg_res2[1]=a01;
   a01=20.;
-  a01=(a01*a11);
-  a03=(a03-a01);
-  if (hg_res2) hg_res2[2]=a03;
-  if (hg_res3) hg_res3[0]=a12;
-  if (hg_res4) hg_res4[0]=a11;
-  if (hg_res5) hg_res5[0]=a04;
-  if (hg_res5) hg_res5[1]=a08;
-  if (hg_res6) hg_res6[0]=a10;
-  if (hg_res7) hg_res7[0]=a05;
-  if (hg_res7) hg_res7[1]=a09;
-  if (hg_res8) hg_res8[0]=a02;
+  a01=(a01*a13);
+  a02=(a02-a01);
+  if (hg_res2) hg_res2[2]=a02;
+  if (hg_res3) hg_res3[0]=a10;
+  if (hg_res4) hg_res4[0]=a13;
+  if (hg_res5) hg_res5[0]=a05;
+  if (hg_res5) hg_res5[1]=a11;
+  if (hg_res6) hg_res6[0]=a04;
+  if (hg_res7) hg_res7[0]=a06;
+  if (hg_res7) hg_res7[1]=a12;
+  if (hg_res8) hg_res8[0]=a03;
   if (hg_res8) hg_res8[1]=a07;
   a07=hg_arg0[0];
-  a02=1.0000000000000001e-01;
-  a07=(a07-a02);
+  a03=1.0000000000000001e-01;
+  a07=(a07-a03);
   a07=casadi_sq(a07);
-  a02=hg_arg0[1];
-  a09=-5.0000000000000003e-02;
-  a02=(a02-a09);
-  a02=casadi_sq(a02);
-  a07=(a07+a02);
+  a03=hg_arg0[1];
+  a12=-5.0000000000000003e-02;
+  a03=(a03-a12);
+  a03=casadi_sq(a03);
+  a07=(a07+a03);
   a07=sqrt(a07);
   if (hg_res9) hg_res9[0]=a07;
   a07=1.;

@@ -32,7 +32,7 @@
  *   panda_rigid_plane_environment_eval       <= 128 bytes
  *   panda_rigid_plane_coupled_dynamics_eval  <= 2240 bytes
  *   panda_rigid_plane_filter_measures_eval   <= 1152 bytes
- *   panda_rigid_plane_environment_coordinates_eval <= 912 bytes
+ *   panda_rigid_plane_environment_coordinates_eval <= 992 bytes
  *   panda_rigid_plane_force_control_eval     <= 2416 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -457,7 +457,7 @@ int panda_rigid_plane_filter_measures_eval_batch(long n, const panda_rigid_plane
 size_t panda_rigid_plane_filter_measures_sizeof(int which);
 
 /* ==== panda_rigid_plane_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 912 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 992 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -518,7 +518,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[84];
+  casadi_real w[94];
 } panda_rigid_plane_environment_coordinates_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

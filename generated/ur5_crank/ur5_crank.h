@@ -32,7 +32,7 @@
  *   ur5_crank_environment_eval               <= 192 bytes
  *   ur5_crank_coupled_dynamics_eval          <= 2032 bytes
  *   ur5_crank_filter_measures_eval           <= 1328 bytes
- *   ur5_crank_environment_coordinates_eval   <= 768 bytes
+ *   ur5_crank_environment_coordinates_eval   <= 848 bytes
  *   ur5_crank_force_control_eval             <= 2048 bytes
  *   ur5_crank_motion_control_eval            <= 2080 bytes
  *
@@ -485,7 +485,7 @@ int ur5_crank_filter_measures_eval_batch(long n, const ur5_crank_filter_measures
 size_t ur5_crank_filter_measures_sizeof(int which);
 
 /* ==== ur5_crank_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 768 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 848 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -546,7 +546,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[79];
+  casadi_real w[89];
 } ur5_crank_environment_coordinates_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

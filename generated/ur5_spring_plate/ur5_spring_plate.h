@@ -32,7 +32,7 @@
  *   ur5_spring_plate_environment_eval        <= 136 bytes
  *   ur5_spring_plate_coupled_dynamics_eval   <= 1616 bytes
  *   ur5_spring_plate_filter_measures_eval    <= 1184 bytes
- *   ur5_spring_plate_environment_coordinates_eval <= 944 bytes
+ *   ur5_spring_plate_environment_coordinates_eval <= 1024 bytes
  *   ur5_spring_plate_force_control_eval      <= 1888 bytes
  *   ur5_spring_plate_motion_control_eval     <= 1920 bytes
  *
@@ -485,7 +485,7 @@ int ur5_spring_plate_filter_measures_eval_batch(long n, const ur5_spring_plate_f
 size_t ur5_spring_plate_filter_measures_sizeof(int which);
 
 /* ==== ur5_spring_plate_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 944 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1024 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -546,7 +546,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[88];
+  casadi_real w[98];
 } ur5_spring_plate_environment_coordinates_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
