@@ -226,3 +226,35 @@ def test_a_pose_error_near_pi_is_refused_in_the_003_fit():
     assert status[0] >= 0 and status[1] == status[2] == ts.CODE["SINGULAR"], status
     assert _block(fn, out, "s")[0, 1] == pytest.approx(s[1], abs=1e-9)
     assert not _block(fn, out, "s")[1:].any()
+
+
+# (task, function, entries of z that integrate the force error, the error output): the laws
+# whose integral enters the torque through a known map (derive.robot.integral_hold).
+HELD_INTEGRALS = [("ur5_figure8", "cole_control", slice(None), "e_f"),
+                  ("hand_pen", "hand_control", slice(None), "e_f"),
+                  ("ur5_parallel", "parallel_pid", slice(0, 3), "delta_f"),
+                  ("panda_parallel", "parallel_pid_adaptive_gravity", slice(0, 3), "delta_f"),
+                  ("ur5_parallel", "parallel_output_feedback", slice(0, 3), "delta_f"),
+                  ("panda_parallel", "parallel_inverse_dynamics", slice(None), "delta_f")]
+
+
+@pytest.mark.parametrize(("task", "fn_name", "entries", "error"), HELD_INTEGRALS)
+def test_a_wound_up_integral_is_held_and_unwinds(task, fn_name, entries, error):
+    """An integral 1e6 N s along its error (its torque far beyond the effort limits) is held,
+    z_next = z on those entries, status >= 0; the opposite one (the step shrinks |z|) takes
+    its step z + dt e exactly. Before 2026-12-15 both took the step (the wound-up one grew)."""
+    fn = ts.function(task, fn_name)
+    base = ts.valid_inputs(fn)[0]
+    dt = float(np.ravel(base["dt"])[0])
+    _, out = ts.c_batch(task, fn, [base])
+    e = _block(fn, out, error)[0]
+    assert (e != 0).all()
+    z = np.array(base["z"], float)
+    wound, unwound = z.copy(), z.copy()
+    wound[entries] = 1e6 * np.sign(e)
+    unwound[entries] = -1e6 * np.sign(e)
+    status, out = ts.c_batch(task, fn, [{**base, "z": wound}, {**base, "z": unwound}])
+    assert (status >= 0).all(), status
+    z_next = _block(fn, out, "z_next")
+    assert np.array_equal(z_next[0, entries], wound[entries])
+    assert np.array_equal(z_next[1, entries], unwound[entries] + dt * e)

@@ -108,6 +108,8 @@ def test_inverse_dynamics_law_is_17_19_21_and_closes_the_loop_18(name, tasks, mo
     data = model.createData()
     rng = np.random.default_rng(11)
     worst = loop = 0.0
+    limits = np.array(effort_limits(task))
+    finite = np.isfinite(limits)
     for q, q_dot in random_states(name, 11):
         ref = reference(model, frame, q, q_dot)
         inp = {**random_inputs(rng, ref.x, model.nv), **_gains(ID_GAINS)}
@@ -116,9 +118,13 @@ def test_inverse_dynamics_law_is_17_19_21_and_closes_the_loop_18(name, tasks, mo
         tau = ref.J.T @ u + null_space_damping(ref, q_dot)
         worst = max(worst, rel_err(out["tau_unsaturated"], tau), rel_err(out["u"], u),
                     rel_err(out["a"], a))
-        np.testing.assert_allclose(out["z_next"], inp["z"] + 1e-3 * (inp["f_d"]
-                                                                     + (-inp["f_meas"])),
-                                   rtol=1e-14)
+        # z + Δt Δf, held per axis where the integral's own torque J_Aᵀ B k_I z / m_d would
+        # exceed an effort limit and the step grows |z| (anti-windup, docs/safety.md)
+        z_plus = inp["z"] + 1e-3 * (inp["f_d"] + (-inp["f_meas"]))
+        per_z = ref.J.T @ ref.B * (ID_GAINS["k_I"] / ID_GAINS["m_d"])
+        held = ((np.abs(per_z[finite] * z_plus) > limits[finite, None]).any(axis=0)
+                & (np.abs(z_plus) > np.abs(inp["z"])))
+        np.testing.assert_allclose(out["z_next"], np.where(held, inp["z"], z_plus), rtol=1e-14)
         q_ddot = pin.aba(model, data, q, q_dot, out["tau_unsaturated"] + ref.J.T @ (-inp["f_meas"]))
         loop = max(loop, rel_err(ref.J @ q_ddot + ref.J_dot_q_dot, out["a"]))
         assert out["gain_margin"].item() == pytest.approx(100.0 * 0.5 / 20.0 - 1, rel=1e-15)

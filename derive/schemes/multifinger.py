@@ -53,6 +53,7 @@ from ..robot import (
     PORT_Q,
     PORT_Q_DOT,
     SymbolicRobot,
+    integral_hold,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
@@ -263,7 +264,6 @@ def build_hand_control(task: Task) -> Derived:
     BtB = Cholesky(cs.mtimes(B.T, B))
     lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
     e_r, e_f = wrap_angles(u_d - u, spec.angle_parameters), lambda_d - lam
-    z_next = z + dt * e_f
     w = u_ddot_d + k_v * (u_dot_d - u_dot) + k_p * e_r
     Y_dot = cs.mtimes(g.U_bar_inv, cs.mtimes(J_r, w) + J_r_dot_u_dot - g.U_bar_dot_Y)
     JJt = Cholesky(cs.mtimes(g.J, g.J.T))
@@ -273,7 +273,11 @@ def build_hand_control(task: Task) -> Derived:
     omega = g.Y[3:]
     M_o_Y = cs.vertcat(grasp.mass * Y_dot[:3], cs.mtimes(I_w, Y_dot[3:]))
     b_o = cs.vertcat(-grasp.mass * gravity, cs.cross(omega, cs.mtimes(I_w, omega)))
-    F_o = M_o_Y + b_o + cs.mtimes(g.U_bar.T, cs.mtimes(B, lambda_d + k_f * z_next))
+    # anti-windup: the integral's own torque J^T G^+ U_bar^T B k_f z within the effort limits
+    UB = cs.mtimes(g.U_bar.T, B)
+    z_next = integral_hold(task, z, z + dt * e_f,
+                           k_f * cs.mtimes(g.J.T, cs.mtimes(g.G.T, g.GGt.solve(UB))))
+    F_o = M_o_Y + b_o + cs.mtimes(UB, lambda_d + k_f * z_next)
     f_c0 = cs.mtimes(g.G.T, g.GGt.solve(F_o))  # G^+ F_o
     n_all = cs.vertcat(*g.normals)
     f_sq = n_all - cs.mtimes(g.G.T, g.GGt.solve(cs.mtimes(g.G, n_all)))

@@ -61,7 +61,14 @@ from hybridgen.runtime.core.contract import DT_RANGE
 from ..errors import TaskError
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, adaptation_gate, torque_command
+from ..robot import (
+    PORT_Q,
+    PORT_Q_DOT,
+    SymbolicRobot,
+    adaptation_gate,
+    integral_hold,
+    torque_command,
+)
 from ..task_space import GRAVITY_PARAMETERS_PER_BODY, joint_gravity_regressor
 from .parallel_tracking import DT_MAX, PORT_F_D, PORT_F_MEAS
 
@@ -209,6 +216,12 @@ def _pid_force(c: _Common, x: cs.SX, velocity: cs.SX, iota: cs.SX) -> tuple[cs.S
     return u, delta_f
 
 
+def _iota_next(task: Task, c: _Common, tp: TaskPoint, iota: cs.SX, delta_f: cs.SX) -> cs.SX:
+    """ι_next = ι + dt Δf (48), held per axis where the integral's own torque J_Aᵀ k_I ι
+    would exceed an effort limit (anti-windup, ``robot.integral_hold``, docs/safety.md)."""
+    return integral_hold(task, iota, iota + c.dt * delta_f, c.k_I * tp.J_A.T)
+
+
 def _torque(tp: TaskPoint, u_free: cs.SX, g_hat_q: cs.SX, tau_N: cs.SX | None) -> cs.SX:
     """τ = J_Aᵀ (u − ĝ(x)) + ĝ(q) [+ τ_N]."""
     tau = cs.mtimes(tp.J_A.T, u_free) + g_hat_q
@@ -244,7 +257,8 @@ def build_parallel_pid(task: Task) -> Derived:
     g_hat_q = cs.mtimes(tp.G, theta_hat)
     tau_N = None if c.k_N is None else tp.null_damping(c.k_N, c.q_dot)
     torque_command(sig, task, c.q, c.q_dot, _torque(tp, u_free, g_hat_q, tau_N), PORT_TAU)
-    sig.output("z_next", c.z + c.dt * delta_f, Port("N s", "ι", "(48), 002", "next state"))
+    sig.output("z_next", _iota_next(task, c, tp, c.z, delta_f),
+               Port("N s", "ι", "(48), 002", "next state"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)
     return sig.function()
 
@@ -279,7 +293,8 @@ def build_parallel_pid_adaptive_gravity(task: Task) -> Derived:
     tau = _torque(tp, u_free, g_hat_q, tau_N)
     torque_command(sig, task, c.q, c.q_dot, tau, PORT_TAU)
     gate = adaptation_gate(task, tau, tp.pivot_ratio)  # held near a singularity, on saturation
-    sig.output("z_next", cs.vertcat(iota + c.dt * delta_f, theta_hat + gate * c.dt * theta_dot),
+    sig.output("z_next", cs.vertcat(_iota_next(task, c, tp, iota, delta_f),
+                                    theta_hat + gate * c.dt * theta_dot),
                Port("N s; kg, kg m", "(ι, θ̂)", "(48), (66), 002", "next state",
                     frame="iota: world; theta_hat: m c in each body's joint frame"))
     _task_outputs(sig, tp, u_free, g_hat_q, delta_f)
@@ -322,7 +337,7 @@ def build_parallel_output_feedback(task: Task) -> Derived:
     u_free, delta_f = _pid_force(c, tp.x, v, iota)
     u_free = u_free - k_phi * phi
     a = cs.exp(-alpha * c.dt)
-    z_next = [iota + c.dt * delta_f, tp.x + a * (chi - tp.x),
+    z_next = [_iota_next(task, c, tp, iota, delta_f), tp.x + a * (chi - tp.x),
               a * phi + beta / alpha * (1 - a) * delta_f]
     tau_N = None
     if red:

@@ -58,7 +58,14 @@ from hybridgen.runtime.core.contract import DT_RANGE
 
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import PORT_Q, PORT_Q_DOT, SymbolicRobot, adaptation_gate, torque_command
+from ..robot import (
+    PORT_Q,
+    PORT_Q_DOT,
+    SymbolicRobot,
+    adaptation_gate,
+    integral_hold,
+    torque_command,
+)
 from ..task_space import DERIVATIONS as TASK_SPACE_DERIVATIONS
 from ..task_space import (
     PARAMETERS_PER_BODY,
@@ -199,7 +206,9 @@ def build_parallel_inverse_dynamics(task: Task) -> Derived:
                             "commanded resolved acceleration", frame=WORLD))
     sig.output("delta_x", c.delta_x, PORT_DELTA_X)
     sig.output("delta_f", c.delta_f, PORT_DELTA_F)
-    sig.output("z_next", c.z + c.dt * c.delta_f, PORT_Z_NEXT)
+    # anti-windup: the integral's own torque J_Aᵀ B k_I z / m_d within the effort limits
+    sig.output("z_next", integral_hold(task, c.z, c.z + c.dt * c.delta_f,
+                                       cs.mtimes(ts.J_A.T, ts.B) * (k_I / m_d)), PORT_Z_NEXT)
     sig.output("gain_margin", k_D * k_F / (m_d * k_I) - 1,
                Port("1", "k_D k_F / (m_d k_I) − 1", "Routh-Hurwitz of (27) for every k > 0",
                     "k_D k_F/(m_d k_I) - 1, > 0 inside: (27) Hurwitz for every stiffness k "

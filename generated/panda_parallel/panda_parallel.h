@@ -33,9 +33,9 @@
  *   panda_parallel_gravity_regressor_eval    <= 448 bytes
  *   panda_parallel_parallel_inverse_dynamics_eval <= 3616 bytes
  *   panda_parallel_parallel_passivity_eval   <= 3568 bytes
- *   panda_parallel_parallel_pid_eval         <= 1728 bytes
- *   panda_parallel_parallel_pid_adaptive_gravity_eval <= 1968 bytes
- *   panda_parallel_parallel_output_feedback_eval <= 1568 bytes
+ *   panda_parallel_parallel_pid_eval         <= 1744 bytes
+ *   panda_parallel_parallel_pid_adaptive_gravity_eval <= 2032 bytes
+ *   panda_parallel_parallel_output_feedback_eval <= 1584 bytes
  *   panda_parallel_parallel_output_feedback_init_eval <= 272 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -653,7 +653,7 @@ int panda_parallel_parallel_passivity_eval_batch(long n, const panda_parallel_pa
 size_t panda_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== panda_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1728 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1744 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -779,7 +779,7 @@ int panda_parallel_parallel_pid_eval_batch(long n, const panda_parallel_parallel
 size_t panda_parallel_parallel_pid_sizeof(int which);
 
 /* ==== panda_parallel_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1968 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 2032 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -893,7 +893,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[234];
+  casadi_real w[247];
 } panda_parallel_parallel_pid_adaptive_gravity_workspace;
 /* Evaluate once; returns a PANDA_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -911,7 +911,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval_batch(long n, const panda_
 size_t panda_parallel_parallel_pid_adaptive_gravity_sizeof(int which);
 
 /* ==== panda_parallel_parallel_output_feedback(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, k_N, alpha, beta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio, v, k_phi, gain_margin) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1568 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 1584 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

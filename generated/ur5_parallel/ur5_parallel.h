@@ -32,11 +32,11 @@
  *   ur5_parallel_task_space_dynamics_eval    <= 928 bytes
  *   ur5_parallel_task_space_regressor_eval   <= 672 bytes
  *   ur5_parallel_gravity_regressor_eval      <= 368 bytes
- *   ur5_parallel_parallel_inverse_dynamics_eval <= 1264 bytes
+ *   ur5_parallel_parallel_inverse_dynamics_eval <= 1248 bytes
  *   ur5_parallel_parallel_passivity_eval     <= 1232 bytes
  *   ur5_parallel_parallel_passivity_adaptive_eval <= 11520 bytes
- *   ur5_parallel_parallel_pid_eval           <= 352 bytes
- *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 608 bytes
+ *   ur5_parallel_parallel_pid_eval           <= 384 bytes
+ *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 640 bytes
  *   ur5_parallel_parallel_output_feedback_eval <= 464 bytes
  *   ur5_parallel_parallel_output_feedback_init_eval <= 176 bytes
  *
@@ -442,7 +442,7 @@ int ur5_parallel_gravity_regressor_eval_batch(long n, const ur5_parallel_gravity
 size_t ur5_parallel_gravity_regressor_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_inverse_dynamics(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, m_d, k_P, k_D, k_F, k_I) -> (tau, tau_unsaturated, tau_safe, u, a, delta_x, delta_f, z_next, gain_margin, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1264 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 1248 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -856,7 +856,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval_batch(long n, const ur5_parall
 size_t ur5_parallel_parallel_passivity_adaptive_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 352 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 384 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -977,7 +977,7 @@ int ur5_parallel_parallel_pid_eval_batch(long n, const ur5_parallel_parallel_pid
 size_t ur5_parallel_parallel_pid_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_pid_adaptive_gravity(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, nu, delta) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 608 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 640 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1086,7 +1086,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[13];
   casadi_real* res[8];
   casadi_int iw[1];
-  casadi_real w[65];
+  casadi_real w[67];
 } ur5_parallel_parallel_pid_adaptive_gravity_workspace;
 /* Evaluate once; returns a UR5_PARALLEL_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
