@@ -60,8 +60,12 @@ GAUSS_NEWTON_ITERATIONS = 10
 GAUSS_NEWTON_TOLERANCE = 1e-10
 """Largest |Δs| entry (m or rad) of the last Gauss–Newton step for ``converged`` = 1."""
 POSE_ANGLES = (False,) * 3 + (True,) * 3
-"""The angle rows of a pose [position; roll-pitch-yaw]: wrapped, and within
-ROTATION_ERROR_MARGIN of pi refused (``wrap_margin``)."""
+"""The angle rows of a pose [position; roll-pitch-yaw]. The Gauss-Newton fit of (18)-(19)
+wraps them in each step's δ = p_m - Γ(s), and its pivot_ratio is 0 where one is within
+ROTATION_ERROR_MARGIN of pi (``wrap_margin``, as 000's tick_000_pd and 001's e_r): there the
+step turns around (ur5_crank: a guess of the handle's yaw psi = s_K pi -+ 0.05 off converged
+to psi or psi + 2 pi, and the laws' e_K = s_K,des - s_K jumped by 2 pi), so the call is
+SINGULAR."""
 
 
 def environment_spec(task: Task) -> EnvironmentSpec:
@@ -453,12 +457,7 @@ def build_environment_coordinates(task: Task) -> Derived:
     from s_guess (the previous tick's estimate), Γ_s = ∂Γ/∂s; p_m = k(q) (position and
     roll-pitch-yaw), v = J q̇ (the measured twist for filter_measures); residual = |δ|_A at
     the result; iterations = the steps larger than GAUSS_NEWTON_TOLERANCE; converged = 1 when
-    the last step is within it (else status NOT_CONVERGED, outputs the last iterate).
-    pivot_ratio is 0 where an angle entry of a step's wrapped δ is within
-    ROTATION_ERROR_MARGIN of pi (``wrap_margin``, as 000's tick_000_pd and 001's e_r): there
-    the step turns around (ur5_crank: a guess of the handle's yaw psi = s_K pi -+ 0.05 off
-    converges to psi or psi + 2 pi, and the laws' e_K = s_K,des - s_K jumps by 2 pi), so the
-    call is SINGULAR."""
+    the last step is within it (else status NOT_CONVERGED, outputs the last iterate)."""
     spec = environment_spec(task)
     robot = task.robot
     sig = Signature("environment_coordinates")
