@@ -157,10 +157,13 @@ SINGULAR_WHEN_SCALED = dict.fromkeys(
 # Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: q (or u_d's angles) at
 # 1e200 wraps to an arbitrary orientation, and a rotation error within ROTATION_ERROR_MARGIN of
 # pi zeroes the pivot of the laws that compare angles (001) and of the ticks with a pose PD
-# inside.
+# inside; 003's fit: a guess s_guess at 1e200 leaves a wrapped pose error of a Gauss-Newton
+# step anywhere in (-pi, pi].
 MAY_BE_SINGULAR_WHEN_SCALED = {
     **dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d")),
-    **dict.fromkeys(("tick_000_pd", "tick_004"), ("q",))}
+    **dict.fromkeys(("tick_000_pd", "tick_004"), ("q",)),
+    **dict.fromkeys(("environment_coordinates", "tick_003_force", "tick_003_motion"),
+                    ("q", "s_guess"))}
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])

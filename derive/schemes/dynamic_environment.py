@@ -49,6 +49,7 @@ from ..robot import (
     rpy_from_rotation,
     torque_command,
     wrap_angles,
+    wrap_margin,
 )
 from ..surfaces import matrix_to_casadi
 
@@ -58,6 +59,13 @@ if TYPE_CHECKING:
 GAUSS_NEWTON_ITERATIONS = 10
 GAUSS_NEWTON_TOLERANCE = 1e-10
 """Largest |Δs| entry (m or rad) of the last Gauss–Newton step for ``converged`` = 1."""
+POSE_ANGLES = (False,) * 3 + (True,) * 3
+"""The angle rows of a pose [position; roll-pitch-yaw]. The Gauss-Newton fit of (18)-(19)
+wraps them in each step's δ = p_m - Γ(s), and its pivot_ratio is 0 where one is within
+ROTATION_ERROR_MARGIN of pi (``wrap_margin``, as 000's tick_000_pd and 001's e_r): there the
+step turns around (ur5_crank: a guess of the handle's yaw psi = s_K pi -+ 0.05 off converged
+to psi or psi + 2 pi, and the laws' e_K = s_K,des - s_K jumped by 2 pi), so the call is
+SINGULAR."""
 
 
 def environment_spec(task: Task) -> EnvironmentSpec:
@@ -509,7 +517,7 @@ def coordinates_stage(spec: EnvironmentSpec, sym: SymbolicRobot, q_dot: cs.SX, s
     def error(s: cs.SX) -> tuple[cs.SX, cs.SX]:
         G, G_s = fit(s)
         delta = p_m - G
-        return wrap_angles(delta, (False,) * 3 + (True,) * 3), G_s
+        return wrap_angles(delta, POSE_ANGLES), G_s
 
     s, pivots, iterations, step = s_guess, [], cs.SX(0), cs.SX(0)
     for _ in range(GAUSS_NEWTON_ITERATIONS):
@@ -517,7 +525,7 @@ def coordinates_stage(spec: EnvironmentSpec, sym: SymbolicRobot, q_dot: cs.SX, s
         AG = cs.mtimes(cs.diag(A), G_s)
         K = Cholesky(cs.mtimes(G_s.T, AG))
         ds = K.solve(cs.mtimes(AG.T, delta))
-        pivots.append(K.pivot_ratio)
+        pivots.append(min_ratio(K.pivot_ratio, wrap_margin(delta, POSE_ANGLES)))  # step at pi
         step = cs.norm_inf(ds)
         iterations += cs.if_else(step > GAUSS_NEWTON_TOLERANCE, 1, 0)
         s = s + ds

@@ -32,9 +32,9 @@
  *   panda_rigid_plane_environment_eval       <= 136 bytes
  *   panda_rigid_plane_coupled_dynamics_eval  <= 2240 bytes
  *   panda_rigid_plane_filter_measures_eval   <= 1152 bytes
- *   panda_rigid_plane_environment_coordinates_eval <= 912 bytes
+ *   panda_rigid_plane_environment_coordinates_eval <= 992 bytes
  *   panda_rigid_plane_force_control_eval     <= 2416 bytes
- *   panda_rigid_plane_tick_003_force_eval    <= 3680 bytes
+ *   panda_rigid_plane_tick_003_force_eval    <= 3776 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -459,7 +459,7 @@ int panda_rigid_plane_filter_measures_eval_batch(long n, const panda_rigid_plane
 size_t panda_rigid_plane_filter_measures_sizeof(int which);
 
 /* ==== panda_rigid_plane_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 912 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 992 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -520,7 +520,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[84];
+  casadi_real w[94];
 } panda_rigid_plane_environment_coordinates_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -663,7 +663,7 @@ int panda_rigid_plane_force_control_eval_batch(long n, const panda_rigid_plane_f
 size_t panda_rigid_plane_force_control_sizeof(int which);
 
 /* ==== panda_rigid_plane_tick_003_force(q, q_dot, s_guess, A, F_m, W, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3680 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3776 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -819,7 +819,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[17];
   casadi_int iw[1];
-  casadi_real w[411];
+  casadi_real w[421];
 } panda_rigid_plane_tick_003_force_workspace;
 /* Evaluate once; returns a PANDA_RIGID_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

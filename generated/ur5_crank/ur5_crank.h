@@ -32,11 +32,11 @@
  *   ur5_crank_environment_eval               <= 192 bytes
  *   ur5_crank_coupled_dynamics_eval          <= 2032 bytes
  *   ur5_crank_filter_measures_eval           <= 1328 bytes
- *   ur5_crank_environment_coordinates_eval   <= 768 bytes
+ *   ur5_crank_environment_coordinates_eval   <= 848 bytes
  *   ur5_crank_force_control_eval             <= 2048 bytes
  *   ur5_crank_motion_control_eval            <= 2080 bytes
  *   ur5_crank_tick_003_force_eval            <= 3200 bytes
- *   ur5_crank_tick_003_motion_eval           <= 3168 bytes
+ *   ur5_crank_tick_003_motion_eval           <= 3200 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_CRANK_STATUS_* below. A refusal takes precedence over a
@@ -489,7 +489,7 @@ int ur5_crank_filter_measures_eval_batch(long n, const ur5_crank_filter_measures
 size_t ur5_crank_filter_measures_sizeof(int which);
 
 /* ==== ur5_crank_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 768 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 848 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -550,7 +550,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[79];
+  casadi_real w[89];
 } ur5_crank_environment_coordinates_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1063,7 +1063,7 @@ int ur5_crank_tick_003_force_eval_batch(long n, const ur5_crank_tick_003_force_i
 size_t ur5_crank_tick_003_force_sizeof(int which);
 
 /* ==== ur5_crank_tick_003_motion(q, q_dot, s_guess, A, F_m, W, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3168 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3200 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -32,11 +32,11 @@
  *   ur5_spring_plate_environment_eval        <= 136 bytes
  *   ur5_spring_plate_coupled_dynamics_eval   <= 1616 bytes
  *   ur5_spring_plate_filter_measures_eval    <= 1184 bytes
- *   ur5_spring_plate_environment_coordinates_eval <= 944 bytes
+ *   ur5_spring_plate_environment_coordinates_eval <= 1024 bytes
  *   ur5_spring_plate_force_control_eval      <= 1888 bytes
  *   ur5_spring_plate_motion_control_eval     <= 1920 bytes
- *   ur5_spring_plate_tick_003_force_eval     <= 3264 bytes
- *   ur5_spring_plate_tick_003_motion_eval    <= 3376 bytes
+ *   ur5_spring_plate_tick_003_force_eval     <= 3552 bytes
+ *   ur5_spring_plate_tick_003_motion_eval    <= 3456 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPRING_PLATE_STATUS_* below. A refusal takes precedence over a
@@ -489,7 +489,7 @@ int ur5_spring_plate_filter_measures_eval_batch(long n, const ur5_spring_plate_f
 size_t ur5_spring_plate_filter_measures_sizeof(int which);
 
 /* ==== ur5_spring_plate_environment_coordinates(q, q_dot, s_guess, A) -> (s, p, v, residual, iterations, converged, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 944 bytes.
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 1024 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -550,7 +550,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[88];
+  casadi_real w[98];
 } ur5_spring_plate_environment_coordinates_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -879,7 +879,7 @@ int ur5_spring_plate_motion_control_eval_batch(long n, const ur5_spring_plate_mo
 size_t ur5_spring_plate_motion_control_sizeof(int which);
 
 /* ==== ur5_spring_plate_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3264 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3552 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1057,7 +1057,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[17];
   casadi_real* res[19];
   casadi_int iw[1];
-  casadi_real w[339];
+  casadi_real w[349];
 } ur5_spring_plate_tick_003_force_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1075,7 +1075,7 @@ int ur5_spring_plate_tick_003_force_eval_batch(long n, const ur5_spring_plate_ti
 size_t ur5_spring_plate_tick_003_force_sizeof(int which);
 
 /* ==== ur5_spring_plate_tick_003_motion(q, q_dot, s_guess, A, F_m, W, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3376 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3456 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1270,7 +1270,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[20];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[355];
+  casadi_real w[365];
 } ur5_spring_plate_tick_003_motion_workspace;
 /* Evaluate once; returns a UR5_SPRING_PLATE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
