@@ -29,6 +29,7 @@ from __future__ import annotations
 import argparse
 import functools
 import json
+import os
 import subprocess
 import sys
 from collections.abc import Callable
@@ -40,6 +41,20 @@ import numpy as np
 from hybridgen.runtime.core.contract import DT_RANGE
 
 ROOT = Path(__file__).resolve().parents[1]
+# Generated folders besides ROOT/generated (os.pathsep-separated), each written by
+# ``hybridgen codegen FOLDER/../tasks/*.toml --out FOLDER``: a user's own tasks, checked by
+# tests/test_status.py without adding them to tasks/ (its docstring).
+EXTRA_GENERATED = [Path(p) for p in os.environ.get("HYBRIDGEN_EXTRA_GENERATED", "").split(
+    os.pathsep) if p]
+
+
+def task_file(task: str) -> Path:
+    """The task file of generated task ``task``: tasks/<task>.toml, else <folder>/../tasks/
+    <task>.toml for the first folder of EXTRA_GENERATED that holds generated/<task>."""
+    for folder in EXTRA_GENERATED:
+        if (folder / task / "manifest.json").is_file():
+            return folder.parent / "tasks" / f"{task}.toml"
+    return ROOT / "tasks" / f"{task}.toml"
 SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
             "-fno-omit-frame-pointer")
 CLASSES = ("valid", "random", "extreme", "structured")
@@ -273,10 +288,10 @@ def _stable_real_gains(values: dict, rng: np.random.Generator) -> dict:
 
 @functools.cache
 def _operational_frame(task: str) -> tuple:
-    """The robot of tasks/<task>.toml and its operational frame (model, data, frame id)."""
+    """The robot of ``task_file(task)`` and its operational frame (model, data, frame id)."""
     from hybridgen.derive.task import load_task
 
-    robot = load_task(ROOT / "tasks" / f"{task}.toml").robot
+    robot = load_task(task_file(task)).robot
     return robot.model, robot.model.createData(), robot.frame_id
 
 
@@ -415,7 +430,7 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
     pairs = tuple(j["idx_q"] for j in manifest["robot"]["joints"] if j["kind"] == "continuous")
     task = Path(manifest["task"]["file"]).stem
     rows = inputs(fn_in, kind, count, seed, pairs, fn,
-                  task if (ROOT / "tasks" / f"{task}.toml").is_file() else None)
+                  task if task_file(task).is_file() else None)
     binary = driver(task_dir, build_dir)
     which = list(manifest["functions"]).index(fn)
     src = build_dir / f"{task_dir.name}_{fn}_{kind}.in"

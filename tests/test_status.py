@@ -14,6 +14,17 @@ The checks no committed task declares yet (spd, identity_plus_spd, converged) ar
 on the test-only ``contract_probe`` (tests/contract_probe.py), generated into a temporary
 folder, so that every status of the contract is reached by some test (asserted below).
 
+A user's own tasks are checked the same way without adding them to tasks/: generate them
+into a folder and name it in HYBRIDGEN_EXTRA_GENERATED (os.pathsep-separated folders; each
+task's file is read from FOLDER/../tasks, for its robot's operational frame)::
+
+    hybridgen codegen my/tasks/*.toml --out my/generated
+    HYBRIDGEN_EXTRA_GENERATED=my/generated pytest tests/test_status.py -k my_task
+
+Nothing here is keyed by task name for such a task: singular configurations are searched on
+the function's own kernel (``singular_q``), constant and step pivots are decided from the
+kernel, and overflow is checked against the kernel's own outputs (each test's docstring).
+
 The C is called through ctypes on the task's library (``<task>_<fn>_eval`` and
 ``_eval_batch``), with the output buffer pre-filled with a non-zero pattern so that "every
 output zero" is observed, not assumed; the runtime's InputError is checked on the same values.
@@ -38,8 +49,12 @@ from hybridgen.runtime.core.contract import STATUS_BY_LABEL
 from hybridgen.runtime.core.module import BatchInputError, _fast_base
 
 ROOT = Path(__file__).resolve().parents[1]
-MANIFESTS = {p.parent.name: json.loads(p.read_text())
-             for p in sorted((ROOT / "generated").glob("*/manifest.json"))}
+# generated/<task> folders: ROOT/generated's, then those of $HYBRIDGEN_EXTRA_GENERATED
+# (fuzz.EXTRA_GENERATED; the module docstring)
+FOLDERS = {p.parent.name: p.parent for folder in [*fuzz.EXTRA_GENERATED, ROOT / "generated"]
+           for p in sorted(folder.glob("*/manifest.json"))}
+MANIFESTS = {task: json.loads((folder / "manifest.json").read_text())
+             for task, folder in sorted(FOLDERS.items())}
 CODE = {s.label: s.code for s in STATUS_BY_LABEL.values()}
 SAMPLES = 4
 FILL = 7.0  # what the output buffer holds before a call
@@ -94,7 +109,7 @@ def _accepted(fn: GeneratedFunction) -> list[int]:
 
 @cache
 def module(task: str) -> GeneratedModule:
-    return load(ROOT / "generated" / task)
+    return load(FOLDERS[task])
 
 
 @cache
@@ -376,46 +391,130 @@ def _repeated_column(port: str) -> Callable[[dict], dict]:
     return recipe
 
 
-def _zero_configuration(values: dict) -> dict:
-    return {**values, "q": np.zeros_like(values["q"])}
+# Configurations seen to be singular on the committed robots (each found once by a search
+# or a closed form: tests/test_parallel_regulation.py, test_multifinger's _pitched_hand), tried
+# before the search of ``singular_q`` because they cost one evaluation; each is verified on the
+# function's own kernel, never trusted, so a robot they do not fit gets the search:
+# the wrist-locked UR5 at its elbow singularity (det J_A = 0, by bisection on q3), the Panda at
+# a maximum of the tool point's distance from joint 2 (J_A^T (x - c) = 0 by Newton), the UR5
+# with the tool's x axis vertical (pitch = pi/2), the Jaco of jaco_sphere with its wrist joint 5
+# at pi (spherical wrist aligned, sigma_min(J) 2.1e-14) and at pitch pi/2 (Nelder-Mead), and
+# the three-fingered hand's fingertips putting the pen at pitch pi/2 - 1e-3.
+KNOWN_SINGULAR_Q = (
+    (0.3, -1.0, -0.23677399645493957),
+    (0.0, 0.5, 0.0, -0.46700242365301137, 0.0, 2.957079179955643, 0.0),
+    (0.0, 0.0, 0.0, 0.0, 0.0, -np.pi / 2),
+    (1.0, 0.0, 3.0, 1.5, 0.8775825618903728, 0.479425538604203, np.pi, 0.955336489125606,
+     0.29552020666133955),
+    (0.9913942802910389, -0.13090982012902203, 3.752938272794783, 0.6113456349072657,
+     0.5378267317178709, 0.8430553995139782, 3.1415926749159535, 0.9805700400767708,
+     0.19616930571279506),
+    (0.30695363097031136, 0.3595977657813205, 0.33346247028509596, 0.9090770963748972,
+     0.8435716119088121, 0.656358555650171, -0.3321324925803007, -0.30741223107921717,
+     -0.09552274601514754),
+)
+# Function kind -> its pose output (position, roll-pitch-yaw): where the pivot is 001's Euler
+# guard alone (a step to 0), singular_q minimises cos(pitch)^2 of it first.
+EULER_POSE = {"surface_coordinates": "X", "grasp": "X_s"}
+SEARCH_STARTS = 8  # q_reference, the valid sample's q, then random q within the joint limits
 
 
-def _jaco_wrist_aligned(values: dict) -> dict:
-    """The Jaco (nq = 9, continuous joints 1, 4, 6 in (cos, sin): q = 0 is no configuration)
-    at jaco_sphere's q_reference with its wrist joint 5 at pi (spherical wrist aligned: smallest
-    singular value of J 2.1e-14, pitch -0.07, clear of the Euler guard, which the Jaco's zero
-    angles, at pitch pi/2, would trip first)."""
-    return {**values, "q": np.array([1.0, 0.0, 3.0, 1.5, 0.8775825618903728, 0.479425538604203,
-                                     np.pi, 0.955336489125606, 0.29552020666133955])}
+def _angles(task: str, q: np.ndarray) -> np.ndarray:
+    """The nv joint coordinates of q: each continuous joint's (cos, sin) as its angle."""
+    return np.array([np.arctan2(q[j["idx_q"] + 1], q[j["idx_q"]]) if j["kind"] == "continuous"
+                     else q[j["idx_q"]] for j in MANIFESTS[task]["robot"]["joints"]])
 
 
-# Paper 002 (translational task, J_A = the 3 linear rows of J): configurations where J_A J_A^T
-# is singular, by nq: the wrist-locked UR5 at its elbow singularity (det J_A = 0 by bisection on
-# q3) and the Panda at a maximum of the tool point's distance from joint 2 (J_A^T (x - c) = 0
-# by Newton), smallest singular value of J_A 1e-16 (tests/test_parallel_regulation.py).
-TRANSLATIONAL_SINGULAR_Q = {
-    3: [0.3, -1.0, -0.23677399645493957],
-    7: [0.0, 0.5, 0.0, -0.46700242365301137, 0.0, 2.957079179955643, 0.0],
-}
+def _configuration(task: str, theta: np.ndarray) -> np.ndarray:
+    """q (nq) from the nv joint coordinates theta (the inverse of ``_angles``)."""
+    q = np.zeros(MANIFESTS[task]["robot"]["nq"])
+    for j, angle in zip(MANIFESTS[task]["robot"]["joints"], theta, strict=True):
+        if j["kind"] == "continuous":
+            q[j["idx_q"] : j["idx_q"] + 2] = np.cos(angle), np.sin(angle)
+        else:
+            q[j["idx_q"]] = angle
+    return q
 
 
-def _translational_singular(values: dict) -> dict:
-    return {**values, "q": np.array(TRANSLATIONAL_SINGULAR_Q[len(values["q"])])}
+def _joint_bounds(task: str) -> list[tuple[float, float]]:
+    """Each joint coordinate's position limits from the manifest ([-pi, pi] where none)."""
+    return [(-np.pi if j["limits"]["lower"] is None else j["limits"]["lower"],
+             np.pi if j["limits"]["upper"] is None else j["limits"]["upper"])
+            for j in MANIFESTS[task]["robot"]["joints"]]
 
 
-# The tool's x axis vertical (pitch = pi/2), by nq: the UR5, and the Jaco (nq = 9: its
-# q_reference of jaco_sphere moved until R_20 = -1, by Nelder-Mead; pitch 1.5707963).
-PITCH_UP_Q = {6: [0.0, 0.0, 0.0, 0.0, 0.0, -np.pi / 2],
-              9: [0.9913942802910389, -0.13090982012902203, 3.752938272794783,
-                  0.6113456349072657, 0.5378267317178709, 0.8430553995139782,
-                  3.1415926749159535, 0.9805700400767708, 0.19616930571279506]}
-GRASP_PITCHED_Q = (0.30695363097031136, 0.3595977657813205, 0.33346247028509596,
-                   0.9090770963748972, 0.8435716119088121, 0.656358555650171,
-                   -0.3321324925803007, -0.30741223107921717, -0.09552274601514754)
+@cache
+def singular_q(task: str, fn_name: str) -> tuple[float, ...]:
+    """A configuration within the joint limits where ``fn_name``'s pivot ratio (its kernel,
+    the other inputs from the first valid sample) is below SINGULAR_THRESHOLD / 10: q = 0 or
+    one of KNOWN_SINGULAR_Q if it is one, else the minimum found by Nelder-Mead over the joint
+    coordinates from the task's q_reference, the sample's q and random starts, of
+    cos(pitch)^2 of its EULER_POSE output where it has one (001's Euler guard), then of
+    sqrt(pivot_ratio) (~ sigma_min / sigma_max of the factorised matrix; a zero ratio, the
+    Euler or rotation guard's step, scores 1 so that the smooth singularity is found). Fails
+    naming the smallest ratio reached."""
+    from scipy.optimize import minimize
+
+    fn = function(task, fn_name)
+    base = valid_inputs(fn)[0]
+    kernel = _kernel(task, fn_name)
+    threshold = MANIFESTS[task]["contract"]["tolerances"]["singular_threshold"] / 10
+
+    def ratio(q: np.ndarray) -> float:
+        return float(kernel(**{**base, "q": q})["pivot_ratio"])
+
+    nq = MANIFESTS[task]["robot"]["nq"]
+    bounds = _joint_bounds(task)
+    lower, upper = np.array(bounds).T
+    for seed in [np.zeros(nq)] + [np.array(q) for q in KNOWN_SINGULAR_Q if len(q) == nq]:
+        theta = _angles(task, seed) if q_valid(task, seed) else np.full(len(bounds), np.nan)
+        if ((lower <= theta) & (theta <= upper)).all() and ratio(seed) < threshold:
+            return tuple(seed)
+
+    def pitch(theta: np.ndarray) -> float:
+        pose = kernel(**{**base, "q": _configuration(task, theta)})[EULER_POSE[fn_name]]
+        return float(np.cos(pose[4])) ** 2
+
+    def smooth(theta: np.ndarray) -> float:
+        r = ratio(_configuration(task, theta))
+        return float(np.sqrt(r)) if r > 0 else 1.0
+
+    reference = q_reference(task)
+    rng = np.random.default_rng(0)
+    starts = ([] if reference is None else [_angles(task, reference)]) + [
+        np.clip(_angles(task, base["q"]), lower, upper)]
+    best = np.inf
+    objectives = [pitch] if fn_name in EULER_POSE else []
+    for objective, k in [(f, k) for f in objectives + [smooth] for k in range(SEARCH_STARTS)]:
+        start = starts[k] if k < len(starts) else rng.uniform(lower, upper)
+        found = minimize(objective, start, method="Nelder-Mead", bounds=bounds,
+                         options={"xatol": 1e-13, "fatol": 0.0, "maxfev": 3000,
+                                  "adaptive": True}).x
+        q = _configuration(task, found)
+        best = min(best, ratio(q))
+        if ratio(q) < threshold:
+            return tuple(q)
+    raise AssertionError(f"{task}.{fn_name}: no singular configuration found (smallest pivot "
+                         f"ratio {best:.3g} in {SEARCH_STARTS} searches per objective)")
+
+
+@cache
+def q_reference(task: str) -> np.ndarray | None:
+    """The task file's robot.q_reference (fuzz.task_file), None where it declares none."""
+    from hybridgen.derive.task import load_task
+
+    path = fuzz.task_file(task)
+    reference = load_task(path).q_reference if path.is_file() else None
+    return None if reference is None else np.array(reference)
+
+
+def _singular_configuration(task: str, fn_name: str) -> Callable[[dict], dict]:
+    return lambda values: {**values, "q": np.array(singular_q(task, fn_name))}
+
+
 # Function kind -> an input change that makes a factorised matrix singular. N with a zero
 # column makes N^T Lambda N (and N^T A N, the Gram matrices of N) singular; a repeated column of
-# S1 makes the Gram matrix of [S1 T2] singular; q = 0 stretches the UR5 (elbow and wrist
-# singular: J J^T singular) and straightens every finger of the hand (finger Jacobians singular).
+# S1 makes the Gram matrix of [S1 T2] singular.
 PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "decoupled_control": _zero_column("N"),
     "contact_dynamics": _zero_column("N"),
@@ -428,48 +527,27 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "unknown_env_contact": _repeated_column("S1"),
     "unknown_env_control": _repeated_column("S1"),
     "wrist_control": _repeated_column("S1"),
-    "wrist_tick": _zero_configuration,  # the Panda at q = 0 (J M^-1 J^T singular)
-    "cole_control": _zero_configuration,
-    # the tool's x axis vertical: pitch = pi/2, the roll-pitch-yaw rate map singular
-    "surface_coordinates": lambda values: {**values, "q": np.array(
-        PITCH_UP_Q[len(values["q"])])},
-    # fingertips that put the measured pen at pitch = pi/2 - 1e-3 (test_multifinger's
-    # _pitched_hand)
-    "grasp": lambda values: {**values, "q": np.array(GRASP_PITCHED_Q)},
-    "surface_dynamics": _zero_configuration,
-    "tick_000": _zero_configuration,  # the fused ticks: the Panda (and the UR5) at q = 0
-    "tick_000_special": _zero_configuration,
-    "tick_000_real": _zero_configuration,
-    "tick_000_pd": _zero_configuration,
-    "tick_001": _zero_configuration,
-    "hand_control": _zero_configuration,
-    "coupled_dynamics": _zero_configuration,  # paper 003: J M^-1 J^T singular
-    "force_control": _zero_configuration,
-    "motion_control": _zero_configuration,
-    "parallel_pid": _translational_singular,  # paper 002: J_A J_A^T (or J_A M^-1 J_A^T)
-    "parallel_pid_adaptive_gravity": _translational_singular,
-    "parallel_output_feedback": _translational_singular,
-    "task_space_dynamics": _translational_singular,  # J_A M^-1 J_A^T singular
-    "task_space_regressor": _translational_singular,  # J_A^T J_A singular
-    "gravity_regressor": _translational_singular,
-    "parallel_inverse_dynamics": _translational_singular,
-    "parallel_passivity": _translational_singular,
-    "parallel_passivity_adaptive": _translational_singular,
-    # 000 Sec. 6 (scara_rod): both SCARA elbows stretched, G_i^T G_i singular
-    "workcell_model": _zero_configuration,
-    "workcell_distribute": _zero_configuration,
-    "workcell_control": _zero_configuration,
 }
-# (task, function) whose singular input is not its kind's in PIVOT_RECIPES (``pivot_recipe``).
-TASK_PIVOT_RECIPES: dict[tuple[str, str], Callable[[dict], dict]] = {
-    ("jaco_sphere", "surface_dynamics"): _jaco_wrist_aligned,
-    ("jaco_sphere", "cole_control"): _jaco_wrist_aligned,
+# Function kind whose pivot is singular at some configuration q (``singular_q``): J M^-1 J^T
+# (the fused ticks, 001's laws, 003, 004's wrist tick, the hand's fingers), J_A J_A^T or
+# J_A M^-1 J_A^T (002's translational laws), G_i^T G_i (000 Sec. 6's SCARA elbows), or 001's
+# Euler guard (the roll-pitch-yaw rate map at pitch = pi/2: surface_coordinates, grasp).
+SINGULAR_BY_CONFIGURATION = {
+    "wrist_tick", "cole_control", "surface_coordinates", "grasp", "surface_dynamics",
+    "tick_000", "tick_000_special", "tick_000_real", "tick_000_pd", "tick_001", "hand_control",
+    "coupled_dynamics", "force_control", "motion_control", "parallel_pid",
+    "parallel_pid_adaptive_gravity", "parallel_output_feedback", "task_space_dynamics",
+    "task_space_regressor", "gravity_regressor", "parallel_inverse_dynamics",
+    "parallel_passivity", "parallel_passivity_adaptive", "workcell_model",
+    "workcell_distribute", "workcell_control",
 }
 
 
 def pivot_recipe(task: str, fn_name: str) -> Callable[[dict], dict]:
     """The input change that makes ``task``'s function ``fn_name`` singular."""
-    return TASK_PIVOT_RECIPES.get((task, fn_name), PIVOT_RECIPES[fn_name])
+    if fn_name in SINGULAR_BY_CONFIGURATION:
+        return _singular_configuration(task, fn_name)
+    return PIVOT_RECIPES[fn_name]
 
 
 # Function kind whose pivot guards only the environment's geometry (T^T T, the Y_A rule, the
@@ -484,13 +562,13 @@ def pivot_recipe(task: str, fn_name: str) -> Callable[[dict], dict]:
 # has identity angle rows, never singular.
 GEOMETRIC_PIVOT = {"environment", "filter_measures", "environment_coordinates", "contact",
                    "surface"}
-# (task, function) whose pivot output is a constant: no input can make it singular. Checked
-# structurally (the derived pivot output depends on no input) by the test.
-CONSTANT_PIVOT = {
-    # a PPP robot along a straight vertical hole: J, J_r and B are constant, the ratio is 1.
-    ("cartesian3_peg", "cole_control"),
-    ("cartesian3_peg", "surface_dynamics"),
-}
+@cache
+def _constant_pivot(task: str, fn_name: str) -> bool:
+    """Whether the kernel's pivot ratio depends on no input (its Jacobian structurally zero):
+    cartesian3_peg, a PPP robot along a straight hole, has J, J_r and B constant."""
+    kernel = _kernel(task, fn_name)
+    k = kernel.index_out("pivot_ratio")
+    return all(kernel.sparsity_jac(i, k).nnz() == 0 for i in range(kernel.n_in()))
 
 
 @pytest.mark.parametrize(("task", "fn_name", "port"),
@@ -517,19 +595,20 @@ def test_singular_factorisation_is_refused(task, fn_name):
     every output zero, and the runtime raises StatusError(-5). A function kind with a pivot
     output and no recipe fails here."""
     fn = function(task, fn_name)
-    if (task, fn_name) in CONSTANT_PIVOT:
-        from hybridgen.derive.schemes import DERIVATIONS
-        from hybridgen.derive.task import load_task
-
-        derived = DERIVATIONS[fn_name].build(load_task(ROOT / "tasks" / f"{task}.toml")).fn
-        k = derived.index_out("pivot_ratio")
-        assert all(derived.sparsity_jac(i, k).nnz() == 0 for i in range(derived.n_in()))
+    if _constant_pivot(task, fn_name):  # accepted, at the kernel's one ratio
+        samples = valid_inputs(fn)
+        status, _ = c_batch(task, fn, samples)
+        assert np.isin(status, _accepted(fn)).all(), status
+        ratio = {float(_kernel(task, fn_name)(**values)["pivot_ratio"]) for values in samples}
+        assert len(ratio) == 1 and ratio.pop() >= MANIFESTS[task]["contract"]["tolerances"][
+            "near_singular_threshold"]
         return
     if fn_name in GEOMETRIC_PIVOT:
         status, _ = c_batch(task, fn, valid_inputs(fn))
         assert np.isin(status, _accepted(fn)).all(), status
         return
-    assert fn_name in PIVOT_RECIPES, f"{task}.{fn_name} has a pivot output and no recipe"
+    assert fn_name in PIVOT_RECIPES or fn_name in SINGULAR_BY_CONFIGURATION, (
+        f"{task}.{fn_name} has a pivot output and no recipe")
     samples = [pivot_recipe(task, fn_name)(values) for values in valid_inputs(fn)]
     status, out = c_batch(task, fn, samples)
     assert_refused(status, out, "SINGULAR", fn, samples)
@@ -539,16 +618,8 @@ def test_singular_factorisation_is_refused(task, fn_name):
     assert set(err.value.kept) == {p.name for p in fn.outputs if p.safe}
 
 
-# (task, function) whose only input-dependent pivot term is the Euler guard of 001 (1 where
-# |cos(pitch)| >= EULER_PITCH_MARGIN, else 0: a step, no near-singular band): a plane's J_r is
-# constant, the sphere's has identity angle rows, the pen's G G^T depends on its rotation only.
-EULER_STEP = {("ur5_figure8", "surface_coordinates"), ("ur5_sphere", "surface_coordinates"),
-              ("jaco_sphere", "surface_coordinates"), ("hand_pen", "grasp")}
-
-
 def _pivot_functions() -> list[tuple[str, str]]:
-    return [(task, fn) for task, fn in _functions(_has_pivot)
-            if (task, fn) not in CONSTANT_PIVOT | EULER_STEP and fn not in GEOMETRIC_PIVOT]
+    return [(task, fn) for task, fn in _functions(_has_pivot) if fn not in GEOMETRIC_PIVOT]
 
 
 @cache
@@ -556,7 +627,7 @@ def _kernel(task: str, fn_name: str):
     """The CasADi export of generated/<task>'s function (the kernel, no wrapper checks)."""
     import casadi as cs
 
-    return cs.Function.load(str(ROOT / "generated" / task / f"{task}_{fn_name}.casadi"))
+    return cs.Function.load(str(FOLDERS[task] / f"{task}_{fn_name}.casadi"))
 
 
 def _clipped(fn: GeneratedFunction, kernel: dict, values: dict) -> bool:
@@ -580,19 +651,31 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
     status NEAR_SINGULAR (+2) with the outputs kept (finite, the pivot ratio returned) and no
     exception; or, for a torque command that the wrapper would clip there, SINGULAR (refused:
     a near-singular law beyond the effort limits, docs/safety.md), the kernel's own pivot ratio
-    (the task's .casadi export) in the band and its torque beyond the limits."""
+    (the task's .casadi export) in the band and its torque beyond the limits. Where the
+    recipe's singularity is a guard's step (001's Euler guard, 1 or 0: the kernel's ratio
+    exactly 0 at t = 1; a plane's J_r is constant, the sphere's has identity angle rows, the
+    pen's G G^T depends on its rotation only) there is no band: the bisection must end on a jump
+    between adjacent t from a ratio >= NEAR_SINGULAR_THRESHOLD to exactly 0 (SINGULAR). A
+    constant pivot has neither (test_singular_factorisation_is_refused checks it): skipped."""
     fn = function(task, fn_name)
+    if _constant_pivot(task, fn_name):
+        pytest.skip(f"{task}.{fn_name}: the pivot ratio depends on no input (no band to reach)")
     tolerances = MANIFESTS[task]["contract"]["tolerances"]
     low, high = tolerances["singular_threshold"], tolerances["near_singular_threshold"]
     base = valid_inputs(fn)[0]
     target = pivot_recipe(task, fn_name)(base)
-    lo, hi = 0.0, 1.0
-    for _ in range(200):
-        t = 0.5 * (lo + hi)
+
+    def at(t: float) -> dict:
         values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
                   for k in base}
         if "q" in values and _continuous(task):  # each (cos, sin) back on its circle
             values["q"] = unit_pairs(task, values["q"])
+        return values
+
+    lo, hi = 0.0, 1.0
+    for _ in range(200):
+        t = 0.5 * (lo + hi)
+        values = at(t)
         try:
             out = fn(**values)
         except StatusError as err:
@@ -613,6 +696,11 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
         assert all(np.isfinite(v).all() for v in out.values())
         status, flat = c_batch(task, fn, [values])
         assert status.tolist() == [fn.last_status] and (flat != FILL).any()
+        return
+    ratios = [float(_kernel(task, fn_name)(**at(t))["pivot_ratio"]) for t in (lo, hi, 1.0)]
+    if ratios[2] == 0.0:  # a guard's step: no band on the way
+        assert hi - lo <= 1e-15 and ratios[0] >= high and ratios[1] == 0.0, (lo, hi, ratios)
+        assert c_batch(task, fn, [at(hi)])[0].tolist() == [CODE["SINGULAR"]]
         return
     raise AssertionError(f"{task}.{fn_name}: no t in [0, 1] gives a near-singular pivot")
 
@@ -697,8 +785,9 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         assert fn.last_status == CODE["NOT_CONVERGED"]
 
 
-# (task, function) whose outputs stay finite when any one input (other than a symmetric one)
-# is scaled by 1e200: each output is at most linear in it, or does not depend on it.
+# (task, function) of the committed tasks (tasks/) whose outputs stay finite when any one
+# input (other than a symmetric one) is scaled by 1e200: each output is at most linear in it,
+# or does not depend on it. A task outside tasks/ has no entries: the kernel decides for it.
 NO_OVERFLOW = {
     ("cartesian3_peg", "dynamics"),  # PPP: no velocity terms, q enters only J_dot q_dot = 0
     ("cartesian3_peg", "surface"),
@@ -734,8 +823,11 @@ NO_OVERFLOW = {
 @pytest.mark.parametrize(("task", "fn_name"), _functions())
 def test_overflowing_input_gives_nonfinite_output(task, fn_name):
     """Scaling one input by 1e200 (quadratic terms overflow: q_dot^2 in h, N N^T, ...) ->
-    NONFINITE_OUTPUT with every output zero, for every function not in NO_OVERFLOW; for those,
-    no such input exists (both directions are asserted, so the table cannot go stale)."""
+    NONFINITE_OUTPUT with every output zero exactly where the function's own kernel (its
+    .casadi export, no wrapper) gives a non-finite output (a sample the kernel keeps finite is
+    never NONFINITE_OUTPUT; one it does not is refused); and, for the committed tasks, some
+    input overflows for every function not in NO_OVERFLOW and none for those (both directions,
+    so the table cannot go stale)."""
     fn = function(task, fn_name)
     reached = []
     for port in fn.inputs:
@@ -749,6 +841,12 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
+        with np.errstate(all="ignore"):
+            kernel_finite = np.array([all(np.isfinite(np.asarray(v, float)).all() for v in
+                                          _kernel(task, fn_name)(**values).values())
+                                      for values in samples])
+        assert not (overflowed & kernel_finite).any(), (port.name, status)
+        assert (status[~kernel_finite] < 0).all(), (port.name, status)
         # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
         conditioned = [CODE["INVALID_INPUT"]] if any(
             "condition" in p["checks"] for p in fn.spec["outputs"]) else []
@@ -765,7 +863,8 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
                            [v for v, o in zip(samples, overflowed, strict=True) if o])
         if overflowed.any():
             reached.append(port.name)
-    assert bool(reached) != ((task, fn_name) in NO_OVERFLOW), reached
+    if FOLDERS[task] == ROOT / "generated" / task:  # a committed task: NO_OVERFLOW applies
+        assert bool(reached) != ((task, fn_name) in NO_OVERFLOW), reached
 
 
 @pytest.mark.parametrize(("task", "fn_name"), _functions())
@@ -856,7 +955,7 @@ def test_eval_failed_is_unreachable_casadi_kernels_always_return_zero(task):
     CasADi's SX kernels are straight-line code whose only return is ``return 0;`` (no
     allocation, no error path), and each entry point returns its kernel: so -4 cannot be
     triggered and no test pretends to. This test fails if a kernel gains another return."""
-    text = (ROOT / "generated" / task / f"{task}.c").read_text()
+    text = (FOLDERS[task] / f"{task}.c").read_text()
     kernels = dict(KERNEL.findall(text))
     assert kernels
     for name, body in kernels.items():
