@@ -416,7 +416,14 @@ KNOWN_SINGULAR_Q = (
 # Function kind -> its pose output (position, roll-pitch-yaw): where the pivot is 001's Euler
 # guard alone (a step to 0), singular_q minimises cos(pitch)^2 of it first.
 EULER_POSE = {"surface_coordinates": "X", "grasp": "X_s"}
+# Function kind -> the rows of the operational frame's Jacobian whose rank it needs (002's
+# translational laws: J_A, the 3 linear rows); 6 for every other kind.
+JACOBIAN_ROWS = dict.fromkeys(
+    ("parallel_pid", "parallel_pid_adaptive_gravity", "parallel_output_feedback",
+     "task_space_dynamics", "task_space_regressor", "gravity_regressor",
+     "parallel_inverse_dynamics", "parallel_passivity", "parallel_passivity_adaptive"), 3)
 SEARCH_STARTS = 8  # q_reference, the valid sample's q, then random q within the joint limits
+FOUND_SINGULAR_Q: dict[str, list[tuple[float, ...]]] = {}  # task -> what singular_q found
 
 
 def _angles(task: str, q: np.ndarray) -> np.ndarray:
@@ -443,16 +450,26 @@ def _joint_bounds(task: str) -> list[tuple[float, float]]:
             for j in MANIFESTS[task]["robot"]["joints"]]
 
 
-@cache
 def singular_q(task: str, fn_name: str) -> tuple[float, ...]:
     """A configuration within the joint limits where ``fn_name``'s pivot ratio (its kernel,
-    the other inputs from the first valid sample) is below SINGULAR_THRESHOLD / 10: q = 0 or
-    one of KNOWN_SINGULAR_Q if it is one, else the minimum found by Nelder-Mead over the joint
-    coordinates from the task's q_reference, the sample's q and random starts, of
-    cos(pitch)^2 of its EULER_POSE output where it has one (001's Euler guard), then of
-    sqrt(pivot_ratio) (~ sigma_min / sigma_max of the factorised matrix; a zero ratio, the
-    Euler or rotation guard's step, scores 1 so that the smooth singularity is found). Fails
-    naming the smallest ratio reached."""
+    the other inputs from the first valid sample) is below SINGULAR_THRESHOLD / 10
+    (``_singular_search``); fails naming the smallest ratio the search reached."""
+    found = _singular_search(task, fn_name)
+    assert not isinstance(found, str), found
+    return found
+
+
+@cache
+def _singular_search(task: str, fn_name: str) -> tuple[float, ...] | str:
+    """``singular_q``'s configuration, or why none was found: q = 0, one of KNOWN_SINGULAR_Q
+    or one found for another of the task's functions if it is one; else Nelder-Mead over the
+    joint coordinates (within the limits, from the task's q_reference, the sample's q and
+    random starts) on, in turn, cos(pitch)^2 of the function's EULER_POSE output (001's Euler
+    guard), (sigma_min / sigma_max)^2 of the operational frame's Jacobian (its 3 linear rows for
+    JACOBIAN_ROWS kinds, 6 else; Pinocchio, world-aligned), each result polished on, and then
+    from the starts on, sqrt(pivot_ratio) of the kernel itself (~ sigma_min / sigma_max of the
+    factorised matrix; a zero ratio, the Euler or rotation guard's step, scores 1 so that the
+    smooth singularity is found)."""
     from scipy.optimize import minimize
 
     fn = function(task, fn_name)
@@ -466,36 +483,54 @@ def singular_q(task: str, fn_name: str) -> tuple[float, ...]:
     nq = MANIFESTS[task]["robot"]["nq"]
     bounds = _joint_bounds(task)
     lower, upper = np.array(bounds).T
-    for seed in [np.zeros(nq)] + [np.array(q) for q in KNOWN_SINGULAR_Q if len(q) == nq]:
+    seeds = [np.zeros(nq)] + [np.array(q) for q in KNOWN_SINGULAR_Q if len(q) == nq] + [
+        np.array(q) for q in FOUND_SINGULAR_Q.get(task, [])]
+    for seed in seeds:
         theta = _angles(task, seed) if q_valid(task, seed) else np.full(len(bounds), np.nan)
         if ((lower <= theta) & (theta <= upper)).all() and ratio(seed) < threshold:
             return tuple(seed)
 
     def pitch(theta: np.ndarray) -> float:
         pose = kernel(**{**base, "q": _configuration(task, theta)})[EULER_POSE[fn_name]]
-        return float(np.cos(pose[4])) ** 2
+        return float(np.cos(float(pose[4]))) ** 2
+
+    def jacobian(theta: np.ndarray) -> float:
+        import pinocchio as pin
+
+        model, data, frame = fuzz._operational_frame(task)
+        J = pin.computeFrameJacobian(model, data, _configuration(task, theta), frame,
+                                     pin.LOCAL_WORLD_ALIGNED)[: JACOBIAN_ROWS.get(fn_name, 6)]
+        sigma = np.linalg.svd(J, compute_uv=False)
+        return float(sigma[-1] / sigma[0]) ** 2
 
     def smooth(theta: np.ndarray) -> float:
         r = ratio(_configuration(task, theta))
         return float(np.sqrt(r)) if r > 0 else 1.0
 
+    def descend(objective: Callable[[np.ndarray], float], start: np.ndarray) -> np.ndarray:
+        return minimize(objective, start, method="Nelder-Mead", bounds=bounds,
+                        options={"xatol": 1e-13, "fatol": 0.0, "maxfev": 3000,
+                                 "adaptive": True}).x
+
     reference = q_reference(task)
     rng = np.random.default_rng(0)
     starts = ([] if reference is None else [_angles(task, reference)]) + [
         np.clip(_angles(task, base["q"]), lower, upper)]
+    starts += [rng.uniform(lower, upper) for _ in range(SEARCH_STARTS - len(starts))]
+    objectives = (([pitch] if fn_name in EULER_POSE else [])
+                  + ([jacobian] if fuzz.task_file(task).is_file() else []) + [smooth])
     best = np.inf
-    objectives = [pitch] if fn_name in EULER_POSE else []
-    for objective, k in [(f, k) for f in objectives + [smooth] for k in range(SEARCH_STARTS)]:
-        start = starts[k] if k < len(starts) else rng.uniform(lower, upper)
-        found = minimize(objective, start, method="Nelder-Mead", bounds=bounds,
-                         options={"xatol": 1e-13, "fatol": 0.0, "maxfev": 3000,
-                                  "adaptive": True}).x
+    for objective, start in [(f, start) for f in objectives for start in starts]:
+        found = descend(objective, start)
+        if objective is jacobian:
+            found = descend(smooth, found)
         q = _configuration(task, found)
         best = min(best, ratio(q))
         if ratio(q) < threshold:
+            FOUND_SINGULAR_Q.setdefault(task, []).append(tuple(q))
             return tuple(q)
-    raise AssertionError(f"{task}.{fn_name}: no singular configuration found (smallest pivot "
-                         f"ratio {best:.3g} in {SEARCH_STARTS} searches per objective)")
+    return (f"{task}.{fn_name}: no singular configuration found (smallest pivot ratio "
+            f"{best:.3g} in {SEARCH_STARTS} searches per objective)")
 
 
 @cache
