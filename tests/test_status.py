@@ -169,10 +169,13 @@ BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
     ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
-# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: u_d's angles or the
-# joint angles at 1e200 rad wrap to an arbitrary error e_r, within ROTATION_ERROR_MARGIN of pi
-# for some samples (001).
-WRAPPED_WHEN_SCALED = dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d"))
+# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: q (or u_d's angles) at
+# 1e200 wraps to an arbitrary orientation, and a rotation error within ROTATION_ERROR_MARGIN of
+# pi zeroes the pivot of the laws that compare angles (001) and of the ticks with a pose PD
+# inside.
+MAY_BE_SINGULAR_WHEN_SCALED = {
+    **dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d")),
+    **dict.fromkeys(("tick_000_pd", "tick_004"), ("q",))}
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
@@ -564,17 +567,18 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
     "wrist_control": _repeated_column("S1"),
 }
 # Function kind whose pivot is singular at some configuration q (``singular_q``): J M^-1 J^T
-# (the fused ticks, 001's laws, 003, 004's wrist tick, the hand's fingers), J_A J_A^T or
-# J_A M^-1 J_A^T (002's translational laws), G_i^T G_i (000 Sec. 6's SCARA elbows), or 001's
-# Euler guard (the roll-pitch-yaw rate map at pitch = pi/2: surface_coordinates, grasp).
+# (the fused ticks, 001's laws, 003 and its fused ticks, 004's wrist and push ticks, the hand's
+# fingers), J_A J_A^T or J_A M^-1 J_A^T (002's translational laws), G_i^T G_i (000 Sec. 6's
+# SCARA elbows), or 001's Euler guard (the roll-pitch-yaw rate map at pitch = pi/2:
+# surface_coordinates, grasp).
 SINGULAR_BY_CONFIGURATION = {
     "wrist_tick", "cole_control", "surface_coordinates", "grasp", "surface_dynamics",
     "tick_000", "tick_000_special", "tick_000_real", "tick_000_pd", "tick_001", "hand_control",
-    "coupled_dynamics", "force_control", "motion_control", "parallel_pid",
-    "parallel_pid_adaptive_gravity", "parallel_output_feedback", "task_space_dynamics",
-    "task_space_regressor", "gravity_regressor", "parallel_inverse_dynamics",
-    "parallel_passivity", "parallel_passivity_adaptive", "workcell_model",
-    "workcell_distribute", "workcell_control",
+    "coupled_dynamics", "force_control", "motion_control", "tick_003_force", "tick_003_motion",
+    "tick_004", "parallel_pid", "parallel_pid_adaptive_gravity", "parallel_output_feedback",
+    "task_space_dynamics", "task_space_regressor", "gravity_regressor",
+    "parallel_inverse_dynamics", "parallel_passivity", "parallel_passivity_adaptive",
+    "workcell_model", "workcell_distribute", "workcell_control",
 }
 
 
@@ -783,7 +787,13 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
 # Gamma is affine in s (then one step is exact: ``_fit_is_linear``).
 NOT_CONVERGED_RECIPES: dict[str, Callable[[dict], dict]] = {
     "environment_coordinates": lambda values: values,
+    "tick_003_force": lambda values: values,  # the fused ticks' fit is environment_coordinates'
+    "tick_003_motion": lambda values: values,
 }
+
+
+GAUSS_NEWTON_FIT = {"environment_coordinates", "tick_003_force", "tick_003_motion"}
+"""The functions whose ``converged`` is 003's Gauss-Newton fit (18)-(19)."""
 
 
 def _fit_is_linear(task: str) -> bool:
@@ -811,8 +821,10 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         fn = function(task, fn_name)
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
-        if fn_name == "environment_coordinates" and _fit_is_linear(task):
-            assert (status == CODE["OK"]).all(), status  # Gauss-Newton is exact in one step
+        if fn_name in GAUSS_NEWTON_FIT and _fit_is_linear(task):
+            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque
+            allowed = [CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            assert np.isin(status, allowed).all(), status
             continue
         assert (status == CODE["NOT_CONVERGED"]).all(), status
         assert np.isfinite(out).all() and (out != FILL).any()
@@ -889,10 +901,10 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         if singular:
             assert_refused(status, out, "SINGULAR", fn, samples)
             continue
-        wrapped = ([CODE["SINGULAR"]] if port.name in WRAPPED_WHEN_SCALED.get(fn_name, ())
-                   else [])
+        rotated = ([CODE["SINGULAR"]]
+                   if port.name in MAY_BE_SINGULAR_WHEN_SCALED.get(fn_name, ()) else [])
         assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned
-                       + wrapped).all(), status
+                       + rotated).all(), status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])
