@@ -169,13 +169,6 @@ BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
     ("workcell_model", "workcell_distribute", "workcell_control"), ("q",))
-# Function kind -> inputs that scaled by 1e200 may be refused SINGULAR: q (or u_d's angles) at
-# 1e200 wraps to an arbitrary orientation, and a rotation error within ROTATION_ERROR_MARGIN of
-# pi zeroes the pivot of the laws that compare angles (001) and of the ticks with a pose PD
-# inside.
-MAY_BE_SINGULAR_WHEN_SCALED = {
-    **dict.fromkeys(("cole_control", "tick_001", "hand_control"), ("q", "u_d")),
-    **dict.fromkeys(("tick_000_pd", "tick_004"), ("q",))}
 def _continuous(task: str) -> bool:
     """Whether the task's robot has a continuous joint ((cos, sin) pairs in q)."""
     return any(j["kind"] == "continuous" for j in MANIFESTS[task]["robot"]["joints"])
@@ -473,8 +466,6 @@ def _singular_search(task: str, fn_name: str) -> tuple[float, ...] | str:
     from the starts on, sqrt(pivot_ratio) of the kernel itself (~ sigma_min / sigma_max of the
     factorised matrix; a zero ratio, the Euler or rotation guard's step, scores 1 so that the
     smooth singularity is found)."""
-    from scipy.optimize import minimize
-
     fn = function(task, fn_name)
     base = valid_inputs(fn)[0]
     kernel = _kernel(task, fn_name)
@@ -511,6 +502,8 @@ def _singular_search(task: str, fn_name: str) -> tuple[float, ...] | str:
         return float(np.sqrt(r)) if r > 0 else 1.0
 
     def descend(objective: Callable[[np.ndarray], float], start: np.ndarray) -> np.ndarray:
+        from scipy.optimize import minimize  # imported here: 0.3-0.7 s, only where searched
+
         return minimize(objective, start, method="Nelder-Mead", bounds=bounds,
                         options={"xatol": 1e-13, "fatol": 0.0, "maxfev": 3000,
                                  "adaptive": True}).x
@@ -867,6 +860,25 @@ NO_OVERFLOW = {
 }
 
 
+def _kernel_outputs(task: str, fn_name: str, samples: list[dict[str, np.ndarray]]
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(whether every output of the kernel is finite, its pivot ratio or +inf where it has
+    none) per sample, in one mapped evaluation of the task's .casadi export."""
+    kernel = _kernel(task, fn_name).map(len(samples))
+    names = kernel.name_in()
+    with np.errstate(all="ignore"):
+        out = kernel(**{name: np.hstack([np.asarray(v[name], float).reshape(
+            kernel.size1_in(i), -1) for v in samples]) for i, name in enumerate(names)})
+        finite = np.ones(len(samples), dtype=bool)
+        for value in out.values():
+            blocks = np.asarray(value, float).reshape(value.size1(), -1, len(samples),
+                                                      order="F")  # (rows, columns, sample)
+            finite &= np.isfinite(blocks).all(axis=(0, 1))
+    pivot = (np.asarray(out["pivot_ratio"], float).ravel() if "pivot_ratio" in out
+             else np.full(len(samples), np.inf))
+    return finite, pivot
+
+
 @pytest.mark.parametrize(("task", "fn_name"), _functions())
 def test_overflowing_input_gives_nonfinite_output(task, fn_name):
     """Scaling one input by 1e200 (quadratic terms overflow: q_dot^2 in h, N N^T, ...) ->
@@ -888,12 +900,13 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         overflowed = status == CODE["NONFINITE_OUTPUT"]
-        with np.errstate(all="ignore"):
-            kernel_finite = np.array([all(np.isfinite(np.asarray(v, float)).all() for v in
-                                          _kernel(task, fn_name)(**values).values())
-                                      for values in samples])
+        kernel_finite, pivot = _kernel_outputs(task, fn_name, samples)
         assert not (overflowed & kernel_finite).any(), (port.name, status)
         assert (status[~kernel_finite] < 0).all(), (port.name, status)
+        # SINGULAR only where the kernel's pivot ratio is in or below the near-singular band
+        # (q or u_d at 1e200 wraps to a rotation error near pi: the guard zeroes the pivot)
+        high = MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"]
+        assert (pivot[status == CODE["SINGULAR"]] < high).all(), (port.name, status, pivot)
         # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
         conditioned = [CODE["INVALID_INPUT"]] if any(
             "condition" in p["checks"] for p in fn.spec["outputs"]) else []
@@ -901,10 +914,8 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         if singular:
             assert_refused(status, out, "SINGULAR", fn, samples)
             continue
-        rotated = ([CODE["SINGULAR"]]
-                   if port.name in MAY_BE_SINGULAR_WHEN_SCALED.get(fn_name, ()) else [])
-        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"]] + conditioned
-                       + rotated).all(), status
+        assert np.isin(status, _accepted(fn) + [CODE["NONFINITE_OUTPUT"], CODE["SINGULAR"]]
+                       + conditioned).all(), status
         if overflowed.any():
             assert_refused(status[overflowed], out[overflowed], "NONFINITE_OUTPUT", fn,
                            [v for v, o in zip(samples, overflowed, strict=True) if o])
