@@ -803,9 +803,10 @@ def _fit_is_linear(task: str) -> bool:
 @pytest.mark.parametrize("task", sorted(MANIFESTS))
 def test_not_converged_is_reported_with_outputs_kept(task):
     """A recipe per function kind with a "converged" output -> NOT_CONVERGED (+1) with the
-    outputs kept (finite, not zero) and the runtime returning them with ``last_status`` 1; a
-    function kind with a converged output and no recipe fails. Skipped for a task where no port
-    declares "converged"."""
+    outputs kept (finite, not zero, the converged flag 0 on every sample, also where a larger
+    degraded code such as SATURATED wins) and the runtime returning them with ``last_status``
+    1; a function kind with a converged output and no recipe fails. Skipped for a task where no
+    port declares "converged"."""
     fns = [fn for fn, spec in MANIFESTS[task]["functions"].items() if _has_converged(spec)]
     if not fns:
         pytest.skip(f"{task}: no output declares 'converged'")
@@ -819,9 +820,15 @@ def test_not_converged_is_reported_with_outputs_kept(task):
             allowed = [CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
             assert np.isin(status, allowed).all(), status
             continue
-        assert (status == CODE["NOT_CONVERGED"]).all(), status
+        # a larger degraded code the function can return (SATURATED: the fused ticks' torque)
+        # wins over NOT_CONVERGED (the contract's degraded_order); the flag stays 0 under it
+        hiding = [c for c in _accepted(fn) if c > CODE["NOT_CONVERGED"]]
+        assert np.isin(status, [CODE["NOT_CONVERGED"]] + hiding).all(), status
+        assert (status == CODE["NOT_CONVERGED"]).any(), status
+        flag = next(p for p in fn.outputs if "converged" in p.checks)
+        assert not out[:, flag.offset : flag.offset + flag.size].any()
         assert np.isfinite(out).all() and (out != FILL).any()
-        fn(**samples[0])
+        fn(**samples[int(np.argmax(status == CODE["NOT_CONVERGED"]))])
         assert fn.last_status == CODE["NOT_CONVERGED"]
 
 
