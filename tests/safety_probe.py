@@ -27,7 +27,7 @@ def walk(task: str, fn_name: str, seeds: int = 3) -> dict[str, float]:
     worst = dict.fromkeys(("band accepted", "band ok", "above accepted", "above ok"), 0.0)
     for seed in range(seeds):
         base = ts.valid_inputs(fn, seed)[0]
-        target = ts.PIVOT_RECIPES[fn_name](base)
+        target = ts.pivot_recipe(task, fn_name)(base)
         samples = []
         for t in STEPS:
             values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
@@ -48,8 +48,9 @@ def walk(task: str, fn_name: str, seeds: int = 3) -> dict[str, float]:
 
 def main(argv: list[str]) -> int:
     for task, fn_name in ts._functions(ts._has_saturate):
-        if (argv and task not in argv) or fn_name not in ts.PIVOT_RECIPES or (
-                task, fn_name) in ts.CONSTANT_PIVOT:
+        if (argv and task not in argv) or (
+                fn_name not in ts.PIVOT_RECIPES and fn_name not in ts.SINGULAR_BY_CONFIGURATION
+        ) or ts._constant_pivot(task, fn_name):
             continue
         worst = walk(task, fn_name)
         print(f"{task}.{fn_name}: " + ", ".join(f"{k} {v:.2g}" for k, v in worst.items()))

@@ -45,7 +45,7 @@ def test_adaptive_estimate_is_held_near_a_singularity(task, fn_name, start):
     held = 0
     for seed in range(3):
         base = ts.valid_inputs(fn, seed)[0]
-        target = ts.PIVOT_RECIPES[fn_name](base)
+        target = ts.pivot_recipe(task, fn_name)(base)
         samples = [{k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
                     for k in base} for t in 1 - 10.0 ** -np.arange(0, 13, 0.5)]
         status, out = ts.c_batch(task, fn, samples)
