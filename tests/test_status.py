@@ -3,12 +3,13 @@
 Parametrised from the manifests (generated/*/manifest.json), so a new function, input or check
 is covered without editing this file: NONFINITE_INPUT (-2) for every input, INVALID_INPUT (-6)
 for every input declared "symmetric", "positive", "spd" or "identity_plus_spd", SINGULAR (-5)
-for every function with a "pivot" output (a recipe per function kind below; a kind without one
-fails), NULL_POINTER (-1) for every entry point, NONFINITE_OUTPUT (-3) wherever an overflowing
-input reaches it, NOT_CONVERGED (+1, outputs kept) for every function with a "converged" output
-(a recipe per function kind; skipped per task where no port declares it, which today is every
-committed task). EVAL_FAILED (-4) is unreachable: CasADi's SX kernels have no failing path
-(checked on the C text below), so it is asserted absent rather than faked.
+for every function with a "pivot" output (a recipe per function kind below: an input matrix
+made rank-deficient, or a singular configuration q searched within the joint limits; a kind
+without one fails), NULL_POINTER (-1) for every entry point, NONFINITE_OUTPUT (-3) wherever an
+overflowing input reaches it, NOT_CONVERGED (+1, outputs kept) for every function with a
+"converged" output (a recipe per function kind; skipped per task where no port declares it).
+EVAL_FAILED (-4) is unreachable: CasADi's SX kernels have no failing path (checked on the C
+text below), so it is asserted absent rather than faked.
 
 The checks no committed task declares yet (spd, identity_plus_spd, converged) are also driven
 on the test-only ``contract_probe`` (tests/contract_probe.py), generated into a temporary
@@ -22,8 +23,10 @@ task's file is read from FOLDER/../tasks, for its robot's operational frame)::
     HYBRIDGEN_EXTRA_GENERATED=my/generated pytest tests/test_status.py -k my_task
 
 Nothing here is keyed by task name for such a task: singular configurations are searched on
-the function's own kernel (``singular_q``), constant and step pivots are decided from the
-kernel, and overflow is checked against the kernel's own outputs (each test's docstring).
+the operational frame's Jacobian and the function's own kernel (``singular_q``), constant and
+step pivots are decided from the kernel, and overflow and SINGULAR under a 1e200 input are
+checked against the kernel's own outputs (each test's docstring). The only per-task table left,
+NO_OVERFLOW, applies to the committed tasks alone.
 
 The C is called through ctypes on the task's library (``<task>_<fn>_eval`` and
 ``_eval_batch``), with the output buffer pre-filled with a non-zero pattern so that "every
