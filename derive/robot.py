@@ -672,11 +672,14 @@ def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
 def integral_hold(task: Task, z: cs.SX, z_plus: cs.SX, torque_per_z: cs.SX) -> cs.SX:
     """z_next of a force integrator with anti-windup (conditional integration, docs/safety.md
     "Anti-windup"): entry i takes the step z_plus_i where the integral term's own torque
-    torque_per_z[:, i] z_plus_i (nv, e.g. J^T N_i k_i for 000's Fig. 5) is within every finite
-    effort limit L_j, or where the step does not grow |z_i| (|z_plus_i| <= |z_i|); else it keeps
-    z_i. From inside, |z_i| never exceeds the bound
+    torque_per_z[:, i] z_plus_i (nv, e.g. J^T (N_i + Lambda_0 Phi_e N_i) k_i for 000's Fig. 5,
+    ``general_contact.contact_force_torque``) is within every finite effort limit L_j, or where
+    the step does not grow |z_i| (|z_plus_i| <= |z_i|); else it keeps z_i, or 0 where the step
+    crosses zero (an impulsive error larger than |z_i| plus the bound: the held value then has
+    the sign the integral is leaving). From inside, |z_i| never exceeds the bound
 
-        |k_i z_i| <= alpha_max,i(q) = min_j L_j / |(J^T N_i)_j|,
+        |z_i| <= min_j L_j / |torque_per_z[j, i]|
+        (000 on a rigid environment: |k_i z_i| <= min_j L_j / |(J^T N_i)_j|),
 
     the largest force along column i that the joints can produce on their own before one of
     them is at its limit: beyond it the integral asks for a force no joint can give (contact
@@ -691,7 +694,8 @@ def integral_hold(task: Task, z: cs.SX, z_plus: cs.SX, torque_per_z: cs.SX) -> c
     for i in range(z.numel()):
         excess = cs.fabs(torque_per_z[finite, i] * z_plus[i]) - sx(limits[finite])
         grows = cs.fabs(z_plus[i]) > cs.fabs(z[i])
-        rows.append(cs.if_else(cs.logic_and(cs.mmax(excess) > 0, grows), z[i], z_plus[i]))
+        held = cs.if_else(z[i] * z_plus[i] < 0, 0, z[i])
+        rows.append(cs.if_else(cs.logic_and(cs.mmax(excess) > 0, grows), held, z_plus[i]))
     return cs.vertcat(*rows)
 
 

@@ -145,8 +145,8 @@ def _effort(fn) -> np.ndarray:
 @pytest.mark.parametrize("fn_name", ["tick_000", "tick_000_special", "tick_000_pd"])
 def test_force_integral_is_held_at_the_effort_bound(fn_name):
     """Anti-windup of 000's fused ticks (derive.robot.integral_hold): z_i takes its step
-    z + dt e while |k_i z_i| <= alpha_max,i(q) = min_j L_j / |(J^T N_i)_j| (the force along
-    column i the joints can give before one is at its limit), bit for bit the separate
+    z + dt e while the integral's own torque c_i z_i, c_i = J^T (N_i + Lambda_0 Phi_e N_i) k_i
+    (general_contact.contact_force_torque), is within every effort limit, bit for bit the separate
     force_loop's z_next; just beyond the bound a step that grows |z_i| is held (z_next = z),
     one that shrinks it is taken. Before 2026-12-15 panda_rod's z wound without bound (the
     valid sample fed back 20000 ticks: |k_i z| 56 N and held now, 0.82 -> 55 N s in 2000
@@ -166,18 +166,46 @@ def test_force_integral_is_held_at_the_effort_bound(fn_name):
     if all(p.name in values for p in loop.inputs):  # tick_000_special folds Lambda_0o
         _, lout = ts.c_batch(task, loop, [values])
         assert np.array_equal(_block(loop, lout, "z_next")[0], _block(fn, out, "z_next")[0])
-    dyn = ts.function(task, "dynamics")
-    _, dout = ts.c_batch(task, dyn, [{"q": base["q"], "q_dot": base["q_dot"]}])
-    J = _block(dyn, dout, "J")[0].reshape(6, -1, order="F")
-    alpha_max = (_effort(fn)[:, None] / np.abs(J.T @ N)).min(axis=0)
+    # the integral's torque per unit z_i, from the tick itself (linear in z inside the bound:
+    # one unit step per entry); on panda_rod's compliant sample J^T (N + Lambda_0 Phi_e N) k_i,
+    # 20-60 times the J^T N k_i of a rigid environment
+    tau0 = _block(fn, out, "tau_unsaturated")[0]
+    steps = [{**base, "z": z0 + np.eye(z0.size)[i]} for i in range(z0.size)]
+    _, sout = ts.c_batch(task, fn, steps)
+    column = (_block(fn, sout, "tau_unsaturated") - tau0).T  # nv x r
+    if fn_name != "tick_000_special":  # its Phi_e is folded: the task's rigid environment
+        dyn = ts.function(task, "dynamics")
+        _, dout = ts.c_batch(task, dyn, [{"q": base["q"], "q_dot": base["q_dot"]}])
+        J = _block(dyn, dout, "J")[0].reshape(6, -1, order="F")
+        assert np.abs(column).max() > 5 * np.abs(J.T @ N * k_i).max()  # Phi_e matters
+    z_max = (_effort(fn)[:, None] / np.abs(column)).min(axis=0)
     for scale, held in ((1 - 1e-6, False), (1 + 1e-6, True)):
-        # z at the bound, minus the step, so that z + dt e lands at scale * alpha_max / k_i
-        z = np.sign(e) * scale * alpha_max / k_i - dt * e
+        # z at the bound, minus the step, so that z + dt e lands at scale * z_max
+        z = np.sign(e) * scale * z_max - dt * e
         status, out = ts.c_batch(task, fn, [{**base, "z": z}, {**base, "z": -z}])
         assert (status >= 0).all(), status
         z_next = _block(fn, out, "z_next")
         assert np.array_equal(z_next[0], z if held else z + dt * e), (scale, z_next[0], z)
         assert np.array_equal(z_next[1], -z + dt * e)  # unwinding is never held
+
+
+def test_a_step_across_zero_beyond_the_bound_holds_at_zero():
+    """An impulsive error (one step dt e larger than |z| plus the bound, e.g. an impact spike on
+    f_meas) that carries z across zero and beyond the bound holds z_next at 0, not at the old z
+    of the other sign (integral_hold; before, z = -1 with z + dt e = +5 beyond a bound of 2.5
+    came back -1)."""
+    task, fn = "panda_rod", ts.function("panda_rod", "tick_000")
+    base = ts.valid_inputs(fn)[0]
+    _, out = ts.c_batch(task, fn, [base])
+    e = np.asarray(base["alpha_d"], float) - _block(fn, out, "alpha_meas")[0]
+    dt = float(np.ravel(base["dt"])[0])
+    z = -np.sign(e) * 1e-3  # small, against the error: the step crosses zero
+    spike = {**base, "z": z, "alpha_d": np.asarray(base["alpha_d"], float) + 1e6 * np.sign(e)}
+    status, out = ts.c_batch(task, fn, [spike])
+    assert status[0] >= 0, status
+    assert dt * np.abs(spike["alpha_d"] - base["alpha_d"]).min() > 1e3  # far beyond any bound
+    z_next = _block(fn, out, "z_next")[0]
+    assert np.array_equal(z_next, np.zeros_like(z)), z_next
 
 
 @pytest.mark.parametrize("fn_name", ["cole_control", "tick_001"])

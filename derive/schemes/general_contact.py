@@ -545,19 +545,29 @@ def force_filter(N: cs.SX, L0o: cs.SX, f_meas: cs.SX) -> tuple[cs.SX, cs.SX]:
             min_ratio(obj.pivot_ratio, K.pivot_ratio))
 
 
+def contact_force_torque(osp: OperationalSpace, Phi_e: cs.SX, N: cs.SX) -> cs.SX:
+    """J^T (N + Lambda_0 Phi_e N) (nv x r): the torque of (21) per newton of a contact force
+    command f_c = N x (Omega_f(A) N = N since T^T N = 0; f = Lambda_0 (... + Phi_e f_c) + f_c,
+    tau = J^T f + the null-space term, which does not depend on f_c). With Phi_e = 0 it is
+    J^T N; on a compliant environment Lambda_0 Phi_e N dominates (panda_rod's valid sample:
+    |Phi_e| = 32, the column 20-60 times J^T N's)."""
+    return cs.mtimes(osp.J.T, N + osp.lambda_times(cs.mtimes(Phi_e, N)))
+
+
 def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d: cs.SX,
                      z: cs.SX, k_p: cs.SX, k_i: cs.SX, dt: cs.SX, *,
                      held_by: tuple[Task, cs.SX] | None = None) -> ForceLoopTerms:
     """``build_force_loop``'s terms for the contact normals N and relative velocity theta.
-    ``held_by`` = (task, J): a tick that knows the frame Jacobian J (6 x nv) holds z where the
-    integral's own torque J^T N_i k_i z+_i would exceed an effort limit (anti-windup,
-    ``robot.integral_hold``); the separate force_loop has no J and integrates freely."""
+    ``held_by`` = (task, P): a tick that knows the torque P (nv x r) its decoupled stage puts
+    out per newton along each column of N (``contact_force_torque``) holds z where the
+    integral's own torque P_i k_i z+_i would exceed an effort limit (anti-windup,
+    ``robot.integral_hold``); the separate force_loop has no P and integrates freely."""
     alpha_meas, pivot_ratio = force_filter(N, L0o, f_meas)
     e = alpha_d - alpha_meas
     z_next = z + dt * e
     if held_by is not None:
-        task, J = held_by
-        z_next = integral_hold(task, z, z_next, cs.mtimes(J.T, N) * cs.repmat(k_i.T, J.size2(), 1))
+        task, P = held_by
+        z_next = integral_hold(task, z, z_next, P * cs.repmat(k_i.T, P.size1(), 1))
     return ForceLoopTerms(alpha_meas, cs.mtimes(N, alpha_d + k_p * e + k_i * z_next), z_next,
                           cs.dot(theta, f_meas), cs.dot(theta, cs.mtimes(N, alpha_meas)),
                           pivot_ratio, force_loop_stability(k_p, k_i, dt))

@@ -84,13 +84,13 @@ def build_tick_000_pd(task: Task) -> Derived:
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     sym = SymbolicRobot(task.robot, q)
     c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
-    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,
-                             held_by=(task, sym.frame_jacobian()))  # anti-windup
+    osp = operational_space(sym, q_dot)
+    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,  # anti-windup
+                             held_by=(task, gc.contact_force_torque(osp, Phi_e, c.N)))
     oMf = sym.frame_placement()
     e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
     e = cs.vertcat(p_d - oMf.p, e_R)
     theta_dot_prime_u = a_d + K_P * e + K_V * (v_d - c.theta) - c.T_dot_beta
-    osp = operational_space(sym, q_dot)
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            fl.f_c_u, tau_0)
     in_range = cs.if_else(angle <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0)

@@ -63,7 +63,8 @@ def _tick_000(task: Task, sig: Signature) -> tuple[SymbolicRobot, OperationalSpa
     sym = SymbolicRobot(task.robot, q)
     c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
     osp = operational_space(sym, q_dot)
-    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs, held_by=(task, osp.J))
+    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,  # anti-windup
+                             held_by=(task, gc.contact_force_torque(osp, Phi_e, c.N)))
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            fl.f_c_u, tau_0)
     tick_000_outputs(sig, task, q, q_dot, c, fl, d)

@@ -32,9 +32,9 @@
  *   panda_plane_contact_eval                 <= 528 bytes
  *   panda_plane_decoupled_control_eval       <= 2368 bytes
  *   panda_plane_force_loop_eval              <= 944 bytes
- *   panda_plane_tick_000_eval                <= 2864 bytes
+ *   panda_plane_tick_000_eval                <= 3728 bytes
  *   panda_plane_tick_000_real_eval           <= 4080 bytes
- *   panda_plane_tick_000_pd_eval             <= 3088 bytes
+ *   panda_plane_tick_000_pd_eval             <= 4192 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -548,7 +548,7 @@ int panda_plane_force_loop_eval_batch(long n, const panda_plane_force_loop_in* i
 size_t panda_plane_force_loop_sizeof(int which);
 
 /* ==== panda_plane_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2864 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3728 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -712,7 +712,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[16];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[363];
+  casadi_real w[468];
 } panda_plane_tick_000_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -959,7 +959,7 @@ int panda_plane_tick_000_real_eval_batch(long n, const panda_plane_tick_000_real
 size_t panda_plane_tick_000_real_sizeof(int which);
 
 /* ==== panda_plane_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3088 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 4192 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1160,7 +1160,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[19];
   casadi_int iw[1];
-  casadi_real w[386];
+  casadi_real w[504];
 } panda_plane_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_PLANE_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -36,10 +36,10 @@
  *   panda_rod_projections_eval               <= 1904 bytes
  *   panda_rod_projections_general_eval       <= 880 bytes
  *   panda_rod_complement_eval                <= 320 bytes
- *   panda_rod_tick_000_eval                  <= 2880 bytes
+ *   panda_rod_tick_000_eval                  <= 3712 bytes
  *   panda_rod_tick_000_special_eval          <= 2608 bytes
  *   panda_rod_tick_000_real_eval             <= 4048 bytes
- *   panda_rod_tick_000_pd_eval               <= 3120 bytes
+ *   panda_rod_tick_000_pd_eval               <= 4288 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -895,7 +895,7 @@ int panda_rod_complement_eval_batch(long n, const panda_rod_complement_in* in, p
 size_t panda_rod_complement_sizeof(int which);
 
 /* ==== panda_rod_tick_000(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, theta_dot_prime_u, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2880 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 3712 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1060,7 +1060,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[16];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[370];
+  casadi_real w[475];
 } panda_rod_tick_000_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1455,7 +1455,7 @@ int panda_rod_tick_000_real_eval_batch(long n, const panda_rod_tick_000_real_in*
 size_t panda_rod_tick_000_real_sizeof(int which);
 
 /* ==== panda_rod_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3120 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 4288 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1657,7 +1657,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[19];
   casadi_int iw[1];
-  casadi_real w[393];
+  casadi_real w[520];
 } panda_rod_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -33,7 +33,7 @@
  *   panda_rod_franka_decoupled_control_eval  <= 2320 bytes
  *   panda_rod_franka_force_loop_eval         <= 736 bytes
  *   panda_rod_franka_payload_eval            <= 256 bytes
- *   panda_rod_franka_tick_000_pd_eval        <= 3136 bytes
+ *   panda_rod_franka_tick_000_pd_eval        <= 4336 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_FRANKA_STATUS_* below. A refusal takes precedence over a
@@ -601,7 +601,7 @@ int panda_rod_franka_payload_eval_batch(long n, const panda_rod_franka_payload_i
 size_t panda_rod_franka_payload_sizeof(int which);
 
 /* ==== panda_rod_franka_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, g, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 3136 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 4336 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -807,7 +807,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[393];
+  casadi_real w[520];
 } panda_rod_franka_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -33,7 +33,7 @@
  *   ur5_figure8_surface_coordinates_eval     <= 464 bytes
  *   ur5_figure8_surface_dynamics_eval        <= 1408 bytes
  *   ur5_figure8_cole_control_eval            <= 2128 bytes
- *   ur5_figure8_tick_001_eval                <= 2128 bytes
+ *   ur5_figure8_tick_001_eval                <= 2144 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_FIGURE8_STATUS_* below. A refusal takes precedence over a
@@ -564,7 +564,7 @@ int ur5_figure8_cole_control_eval_batch(long n, const ur5_figure8_cole_control_i
 size_t ur5_figure8_cole_control_sizeof(int which);
 
 /* ==== ur5_figure8_tick_001(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, X) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2128 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2144 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -35,7 +35,7 @@
  *   ur5_parallel_parallel_inverse_dynamics_eval <= 1248 bytes
  *   ur5_parallel_parallel_passivity_eval     <= 1232 bytes
  *   ur5_parallel_parallel_passivity_adaptive_eval <= 11520 bytes
- *   ur5_parallel_parallel_pid_eval           <= 384 bytes
+ *   ur5_parallel_parallel_pid_eval           <= 400 bytes
  *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 640 bytes
  *   ur5_parallel_parallel_output_feedback_eval <= 464 bytes
  *   ur5_parallel_parallel_output_feedback_init_eval <= 176 bytes
@@ -856,7 +856,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval_batch(long n, const ur5_parall
 size_t ur5_parallel_parallel_passivity_adaptive_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_pid(q, q_dot, x_d, f_d, f_meas, z, dt, k_P, k_D, k_F, k_I, theta_hat) -> (tau, tau_unsaturated, tau_safe, z_next, u, x, delta_f, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 384 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_regulation. Stack: <= 400 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

@@ -33,7 +33,7 @@
  *   ur5_sphere_surface_coordinates_eval      <= 528 bytes
  *   ur5_sphere_surface_dynamics_eval         <= 1568 bytes
  *   ur5_sphere_cole_control_eval             <= 2016 bytes
- *   ur5_sphere_tick_001_eval                 <= 2016 bytes
+ *   ur5_sphere_tick_001_eval                 <= 2032 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPHERE_STATUS_* below. A refusal takes precedence over a
@@ -570,7 +570,7 @@ int ur5_sphere_cole_control_eval_batch(long n, const ur5_sphere_cole_control_in*
 size_t ur5_sphere_cole_control_sizeof(int which);
 
 /* ==== ur5_sphere_tick_001(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio, lambda_d_unilateral, X) ====
- * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2016 bytes.
+ * Derived in hybridgen.derive.schemes.ticks. Stack: <= 2032 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)

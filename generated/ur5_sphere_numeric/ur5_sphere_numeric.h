@@ -31,7 +31,7 @@
  *   ur5_sphere_numeric_dynamics_eval         <= 800 bytes
  *   ur5_sphere_numeric_surface_eval          <= 256 bytes
  *   ur5_sphere_numeric_surface_dynamics_eval <= 1536 bytes
- *   ur5_sphere_numeric_cole_control_eval     <= 2032 bytes
+ *   ur5_sphere_numeric_cole_control_eval     <= 2048 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPHERE_NUMERIC_STATUS_* below. A refusal takes precedence over a
@@ -371,7 +371,7 @@ int ur5_sphere_numeric_surface_dynamics_eval_batch(long n, const ur5_sphere_nume
 size_t ur5_sphere_numeric_surface_dynamics_sizeof(int which);
 
 /* ==== ur5_sphere_numeric_cole_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2032 bytes.
+ * Derived in hybridgen.derive.schemes.constraint_surface. Stack: <= 2048 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
