@@ -25,7 +25,7 @@ ROTATION_ERROR_MARGIN of pi (log3 jumps by 2 pi there): STATUS_SINGULAR through
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import casadi as cs
 
@@ -61,6 +61,23 @@ PORT_ROTATION_D = Port("1", "", "UNIT_NORM_TOLERANCE - max(max_ij |(R_d^T R_d - 
                        checks=("condition",))
 
 
+class PosePD(NamedTuple):
+    e: cs.SX  # [p_d - p; log(R_d R^T)] (6: m, rad)
+    a_cmd: cs.SX  # a_d + K_P e + K_V (v_d - theta) (6)
+    in_range: cs.SX  # 1, or 0 where |log(R_d R^T)| is within ROTATION_ERROR_MARGIN of pi
+
+
+def pose_pd(sym: SymbolicRobot, p_d: cs.SX, R_d: cs.SX, v_d: cs.SX, a_d: cs.SX, K_P: cs.SX,
+            K_V: cs.SX, theta: cs.SX) -> PosePD:
+    """The motion law of the ticks with a pose PD inside (tick_000_pd, tick_004) on the
+    operational frame of ``sym``: e, a_cmd and the rotation-error margin (wrist.log3_angle)."""
+    oMf = sym.frame_placement()
+    e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
+    e = cs.vertcat(p_d - oMf.p, e_R)
+    return PosePD(e, a_d + K_P * e + K_V * (v_d - theta),
+                  cs.if_else(angle <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0))
+
+
 def build_tick_000_pd(task: Task) -> Derived:
     """tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B,
     p_d[3], R_d[3 x 3], v_d[6], a_d[6], K_P_pose[6], K_V_pose[6], tau_0) -> (the outputs of
@@ -87,22 +104,20 @@ def build_tick_000_pd(task: Task) -> Derived:
     osp = operational_space(sym, q_dot)
     fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,  # anti-windup
                              held_by=(task, gc.contact_force_torque(osp, Phi_e, c.N)))
-    oMf = sym.frame_placement()
-    e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
-    e = cs.vertcat(p_d - oMf.p, e_R)
-    theta_dot_prime_u = a_d + K_P * e + K_V * (v_d - c.theta) - c.T_dot_beta
+    pd = pose_pd(sym, p_d, R_d, v_d, a_d, K_P, K_V, c.theta)
+    theta_dot_prime_u = pd.a_cmd - c.T_dot_beta
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            fl.f_c_u, tau_0)
-    in_range = cs.if_else(angle <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0)
     tick_000_outputs(sig, task, q, q_dot, c, fl, d)
-    sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio, in_range),
+    sig.output("pivot_ratio", min_ratio(c.pivot_ratio, fl.pivot_ratio, d.pivot_ratio,
+                                        pd.in_range),
                Port("1", "", gc.PORT_PIVOT_RATIO.equation + "; 0 where |log(R_d R^T)| > pi - "
                     "ROTATION_ERROR_MARGIN", "smallest relative Cholesky pivot (0 where the "
                     "rotation error is within ROTATION_ERROR_MARGIN of pi); below the threshold "
                     "the call returns STATUS_SINGULAR", checks=("pivot",)))
     sig.output("orthogonality", gc.contact_orthogonality(task, c), gc.PORT_ORTHOGONALITY)
     sig.output("stability", fl.stability, gc.PORT_STABILITY)
-    sig.output("e", e, PORT_E)
+    sig.output("e", pd.e, PORT_E)
     sig.output("theta_dot_prime_u", theta_dot_prime_u, gc.PORT_THETA_DOT_PRIME_U)
     sig.output("rotation", rotation_condition(R_d), PORT_ROTATION_D)
     return sig.function()

@@ -31,12 +31,9 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
-from hybridgen.runtime.core.contract import ROTATION_ERROR_MARGIN
-
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
-from ..wrist import log3_angle
 from . import general_contact as gc
 from . import motion_tick as mt
 from . import unknown_environment as ue
@@ -99,18 +96,15 @@ def build_tick_004(task: Task) -> Derived:
     c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
     S1, T2 = c.T, c.N
     assert S1.shape[1] == free
-    oMf = sym.frame_placement()
-    e_R, angle = log3_angle(cs.mtimes(R_d, oMf.R.T))
-    e = cs.vertcat(p_d - oMf.p, e_R)
-    a_cmd = a_d + K_P * e + K_V * (v_d - c.theta)
+    pd = mt.pose_pd(sym, p_d, R_d, v_d, a_d, K_P, K_V, c.theta)
+    e, a_cmd = pd.e, pd.a_cmd
     feedforward = Phi_r_T2_u_f_prev - cs.mtimes(Phi_r_prev, f_meas)
     gram = Cholesky(cs.mtimes(S1.T, S1))
     u_m = gram.solve(cs.mtimes(S1.T, a_cmd - feedforward))
     law = ue.unknown_env_law(operational_space(sym, q_dot), S1, T2, u_m, u_f)
     ue.unknown_env_outputs(sig, task, q, q_dot, law, tau_0)
-    in_range = cs.if_else(angle <= cs.pi - ROTATION_ERROR_MARGIN, 1, 0)
     sig.output("pivot_ratio", min_ratio(c.pivot_ratio, gram.pivot_ratio, law.pivot_ratio,
-                                        in_range), PORT_PIVOT)
+                                        pd.in_range), PORT_PIVOT)
     sig.output("orthogonality", ue.orthogonality_condition(S1, T2), ue.PORT_ORTHOGONALITY)
     sig.output("S1", S1, ue.PORT_S1)
     sig.output("T2", T2, ue.PORT_T2)
