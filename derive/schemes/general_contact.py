@@ -416,16 +416,18 @@ def decoupled_inputs(sig: Signature) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX, cs.SX]
 
 
 def decoupled_stage(osp: OperationalSpace, N: cs.SX, T: cs.SX, Tdb: cs.SX, Phi_e: cs.SX,
-                    b_e: cs.SX, A: cs.SX, B: cs.SX, theta_dot_prime_u: cs.SX, f_c_u: cs.SX,
-                    tau_0: cs.SX, f_c_ff: cs.SX | None = None) -> DecoupledTerms:
-    """``build_decoupled_control``'s terms on the operational-space model ``osp``; ``f_c_ff``
-    (6, in range N): a contact force command added to Omega_f(A) f_c_u unfiltered (the
-    friction compensation of ``real_contact``; None: (21) as it stands)."""
-    BN = cs.mtimes(B, N)
+                    b_e: cs.SX, A: cs.SX | None, B: cs.SX | None, theta_dot_prime_u: cs.SX,
+                    f_c_u: cs.SX, tau_0: cs.SX, f_c_ff: cs.SX | None = None) -> DecoupledTerms:
+    """``build_decoupled_control``'s terms on the operational-space model ``osp``; A None:
+    A = Lambda_0 (A T by ``osp.lambda_times``), B None: B = Lambda_0^-1 = ``osp.Lambda_inv``
+    (000's dynamically decoupled metrics, no inverse formed); ``f_c_ff`` (6, in range N): a
+    contact force command added to Omega_f(A) f_c_u unfiltered (the friction compensation of
+    ``real_contact``; None: (21) as it stands)."""
+    BN = cs.mtimes(osp.Lambda_inv if B is None else B, N)
     KN = Cholesky(cs.mtimes(N.T, BN))
     theta_dot_prime_cmd = theta_dot_prime_u - cs.mtimes(
         BN, KN.solve(cs.mtimes(N.T, theta_dot_prime_u)))
-    AT = cs.mtimes(A, T)
+    AT = osp.lambda_times(T) if A is None else cs.mtimes(A, T)
     KT = Cholesky(cs.mtimes(T.T, AT))
     f_c_cmd = f_c_u - cs.mtimes(AT, KT.solve(cs.mtimes(T.T, f_c_u)))
     if f_c_ff is not None:

@@ -85,13 +85,33 @@ def build_tick_000_pd(task: Task) -> Derived:
     from this tick's theta and T_dot_beta (module docstring). The gains are named K_P_pose,
     K_V_pose because the header's macros are upper case and k_p, k_i are the force loop's."""
     sig = Signature("tick_000_pd")
+    _tick_000_pd(task, sig, lambda_metric=False)
+    return sig.function()
+
+
+def build_tick_000_pd_lambda(task: Task) -> Derived:
+    """tick_000_pd_lambda(the inputs of tick_000_pd less A and B) -> (the outputs of
+    tick_000_pd): ``tick_000_pd`` on 000's dynamically decoupled metrics A = Lambda_0 (13),
+    B = Lambda_0^-1 = J M^-1 J^T (6 x 6 each) of this tick's own operational space: Omega_f(A)
+    of (25) is (23)'s Omega_f(Lambda_rel) and Omega_m(B) of (24) (22)'s Omega_m(Lambda_rel^-1)
+    on a fixed environment (docs/000, "Choosing A and B"). A T = Lambda_0 T by the triangular
+    solves of Lambda_inv's Cholesky factors, B N = Lambda_inv N: neither inverse is formed.
+    The pivot ratio is tick_000_pd's, with those of T^T Lambda_0 T and N^T Lambda_0^-1 N."""
+    sig = Signature("tick_000_pd_lambda")
+    _tick_000_pd(task, sig, lambda_metric=True)
+    return sig.function()
+
+
+def _tick_000_pd(task: Task, sig: Signature, lambda_metric: bool) -> None:
+    """Declare tick_000_pd's inputs and outputs on ``sig``; ``lambda_metric``: A = Lambda_0,
+    B = Lambda_0^-1 of the tick's operational space instead of the inputs A, B."""
     q, q_dot, v_e = gc.contact_inputs(sig, task)
     f_meas = sig.input("f_meas", 6, gc.PORT_F_MEAS)
     loop_inputs = gc.force_loop_inputs(sig, task)
     Phi_e = sig.input("Phi_e", 6, 6, gc.PORT_PHI_E)
     b_e = sig.input("b_e", 6, gc.PORT_B_E)
-    A = sig.input("A", 6, 6, gc.PORT_A)
-    B = sig.input("B", 6, 6, gc.PORT_B)
+    A = None if lambda_metric else sig.input("A", 6, 6, gc.PORT_A)
+    B = None if lambda_metric else sig.input("B", 6, 6, gc.PORT_B)
     p_d = sig.input("p_d", 3, PORT_P_D)
     R_d = sig.input("R_d", 3, 3, PORT_R_D)
     v_d = sig.input("v_d", 6, PORT_V_D)
@@ -120,10 +140,11 @@ def build_tick_000_pd(task: Task) -> Derived:
     sig.output("e", pd.e, PORT_E)
     sig.output("theta_dot_prime_u", theta_dot_prime_u, gc.PORT_THETA_DOT_PRIME_U)
     sig.output("rotation", rotation_condition(R_d), PORT_ROTATION_D)
-    return sig.function()
 
 
 DERIVATIONS = (
     Derivation("tick_000_pd", build_tick_000_pd, __name__,
                gc.requires_contact_geometry("tick_000_pd", lambda_0=True)),
+    Derivation("tick_000_pd_lambda", build_tick_000_pd_lambda, __name__,
+               gc.requires_contact_geometry("tick_000_pd_lambda", lambda_0=True)),
 )

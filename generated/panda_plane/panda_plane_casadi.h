@@ -227,6 +227,42 @@ int panda_plane_tick_000_pd_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_r
 #define panda_plane_tick_000_pd_safe_SZ_RES 1
 #define panda_plane_tick_000_pd_safe_SZ_IW 0
 #define panda_plane_tick_000_pd_safe_SZ_W 0
+int panda_plane_tick_000_pd_lambda(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_plane_tick_000_pd_lambda_checkout(void);
+void panda_plane_tick_000_pd_lambda_release(int mem);
+void panda_plane_tick_000_pd_lambda_incref(void);
+void panda_plane_tick_000_pd_lambda_decref(void);
+casadi_int panda_plane_tick_000_pd_lambda_n_in(void);
+casadi_int panda_plane_tick_000_pd_lambda_n_out(void);
+casadi_real panda_plane_tick_000_pd_lambda_default_in(casadi_int i);
+const char* panda_plane_tick_000_pd_lambda_name_in(casadi_int i);
+const char* panda_plane_tick_000_pd_lambda_name_out(casadi_int i);
+const casadi_int* panda_plane_tick_000_pd_lambda_sparsity_in(casadi_int i);
+const casadi_int* panda_plane_tick_000_pd_lambda_sparsity_out(casadi_int i);
+int panda_plane_tick_000_pd_lambda_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_plane_tick_000_pd_lambda_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_plane_tick_000_pd_lambda_SZ_ARG 19
+#define panda_plane_tick_000_pd_lambda_SZ_RES 19
+#define panda_plane_tick_000_pd_lambda_SZ_IW 0
+#define panda_plane_tick_000_pd_lambda_SZ_W 0
+int panda_plane_tick_000_pd_lambda_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
+int panda_plane_tick_000_pd_lambda_safe_checkout(void);
+void panda_plane_tick_000_pd_lambda_safe_release(int mem);
+void panda_plane_tick_000_pd_lambda_safe_incref(void);
+void panda_plane_tick_000_pd_lambda_safe_decref(void);
+casadi_int panda_plane_tick_000_pd_lambda_safe_n_in(void);
+casadi_int panda_plane_tick_000_pd_lambda_safe_n_out(void);
+casadi_real panda_plane_tick_000_pd_lambda_safe_default_in(casadi_int i);
+const char* panda_plane_tick_000_pd_lambda_safe_name_in(casadi_int i);
+const char* panda_plane_tick_000_pd_lambda_safe_name_out(casadi_int i);
+const casadi_int* panda_plane_tick_000_pd_lambda_safe_sparsity_in(casadi_int i);
+const casadi_int* panda_plane_tick_000_pd_lambda_safe_sparsity_out(casadi_int i);
+int panda_plane_tick_000_pd_lambda_safe_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+int panda_plane_tick_000_pd_lambda_safe_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+#define panda_plane_tick_000_pd_lambda_safe_SZ_ARG 2
+#define panda_plane_tick_000_pd_lambda_safe_SZ_RES 1
+#define panda_plane_tick_000_pd_lambda_safe_SZ_IW 0
+#define panda_plane_tick_000_pd_lambda_safe_SZ_W 0
 void panda_plane__casadi_version(int* major, int* minor, int* patch);
 int panda_plane__casadi_int_size(void);
 int panda_plane__casadi_real_size(void);

@@ -7,7 +7,7 @@
 #define PANDA_ROD_H
 
 /*
- * panda_rod: typed C99 interface of the generated functions (dynamics, contact, contact_dynamics, decoupled_control, force_loop, projections, projections_general, complement, tick_000, tick_000_special, tick_000_real, tick_000_pd).
+ * panda_rod: typed C99 interface of the generated functions (dynamics, contact, contact_dynamics, decoupled_control, force_loop, projections, projections_general, complement, tick_000, tick_000_special, tick_000_real, tick_000_pd, tick_000_pd_lambda).
  *
  * Use: fill a <fn>_in struct, call <fn>_eval(&in, &out, &work), check the returned status.
  * Every array is dense and column-major (entry (i, j) of an r x c matrix at [i + r * j]).
@@ -40,6 +40,7 @@
  *   panda_rod_tick_000_special_eval          <= 2608 bytes
  *   panda_rod_tick_000_real_eval             <= 4048 bytes
  *   panda_rod_tick_000_pd_eval               <= 4288 bytes
+ *   panda_rod_tick_000_pd_lambda_eval        <= 4032 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_STATUS_* below. A refusal takes precedence over a
@@ -145,6 +146,7 @@ extern "C" {
 #define PANDA_ROD_TICK_000_SPECIAL_AVAILABLE 1  /* panda_rod_tick_000_special_eval */
 #define PANDA_ROD_TICK_000_REAL_AVAILABLE 1  /* panda_rod_tick_000_real_eval */
 #define PANDA_ROD_TICK_000_PD_AVAILABLE 1  /* panda_rod_tick_000_pd_eval */
+#define PANDA_ROD_TICK_000_PD_LAMBDA_AVAILABLE 1  /* panda_rod_tick_000_pd_lambda_eval */
 
 /* ---- Sizes ---- */
 #define PANDA_ROD_NQ 7  /* configuration entries (Pinocchio layout) */
@@ -1673,6 +1675,212 @@ int panda_rod_tick_000_pd_eval(const panda_rod_tick_000_pd_in* in, panda_rod_tic
 int panda_rod_tick_000_pd_eval_batch(long n, const panda_rod_tick_000_pd_in* in, panda_rod_tick_000_pd_out* out, panda_rod_tick_000_pd_workspace* work, int* status);
 /* sizeof of panda_rod_tick_000_pd_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t panda_rod_tick_000_pd_sizeof(int which);
+
+/* ==== panda_rod_tick_000_pd_lambda(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 4032 bytes.
+ *
+ * Inputs:
+ *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
+ *       unit rad|m; symbol q; Pinocchio configuration layout: nq entries, (cos, sin) per continuous joint
+ *   q_dot[7] joint velocity (nv)
+ *       unit rad/s|m/s; symbol q_dot; d/dt q = T(q) q_dot (T: tangent map, nq x nv)
+ *   v_e[6] velocity of the environment body, LWA at the operational frame
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_e; (14), 000
+ *   f_meas[6] measured wrench, object gravity and velocity terms removed, LWA at the operational frame
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f'_meas; Fig. 5, 000
+ *   Lambda_0o[6x6, column-major] spatial inertia of the held object, LWA at the operational frame (SPD, or 0: no held object, filter Omega_f(1))
+ *       unit kg, kg m^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Lambda_0o; Fig. 5, 000
+ *       checked: symmetric
+ *   alpha_d[2] desired contact force magnitudes (unilateral contact: must be >= 0, the robot pushes along each column of N)
+ *       unit N; frame: coordinates on the columns of N; symbol alpha_d; Fig. 5, 000
+ *       checked: nonnegative
+ *   z[2] force-error integrator state
+ *       unit N s; frame: coordinates on the columns of N; symbol z; z^+ = z + Deltat e, Fig. 5, 000
+ *   k_p[2] proportional force gains (r), -1 < k_p < 1 - k_i dt / 2
+ *       unit 1; frame: coordinates on the columns of N; symbol k_p; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
+ *   k_i[2] integral force gains (r), >= 0
+ *       unit 1/s; frame: coordinates on the columns of N; symbol k_i; f_c_u = N (alpha_d + k_p e + k_i z^+), Fig. 5, 000
+ *       checked: nonnegative
+ *   dt[1] sample time
+ *       unit s; symbol Deltat; z^+ = z + Deltat e, Fig. 5, 000
+ *       checked: range
+ *   Phi_e[6x6, column-major] environment inverse inertia, symmetric positive semi-definite
+ *       unit 1/kg, 1/(kg m^2); frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi_e; (14), 000
+ *       checked: psd
+ *   b_e[6] environment bias acceleration
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol b_e; (14), 000
+ *   p_d[3] desired position of the operational frame's origin, world axes
+ *       unit m; frame: world; symbol p_d; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *   R_d[3x3, column-major] desired orientation of the operational frame (3 x 3, world axes, column-major): a rotation, R_d^T R_d = 1, det R_d = 1
+ *       unit 1; frame: world; symbol R_d; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *   v_d[6] desired relative velocity (twist)
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_d; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *   a_d[6] desired relative acceleration
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol a_d; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *   K_P_pose[6] pose stiffness gains (diagonal of K_P, 6), >= 0
+ *       unit 1/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol K_P; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *       checked: nonnegative
+ *   K_V_pose[6] twist damping gains (diagonal of K_V, 6), >= 0
+ *       unit 1/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol K_V; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *       checked: nonnegative
+ *   tau_0[7] joint torque projected into the dynamically consistent null space (redundant arms)
+ *       unit N m|N; symbol tau_0; tau = J^T f + (1 - J^T J_bar^T) tau_0, J_bar = M^-1 J^T Lambda_0, (21), 000
+ * Outputs:
+ *   tau[7] joint torque command
+ *       unit N m|N; symbol tau; tau = J^T f + (1 - J^T J_bar^T) tau_0, (21), 000
+ *       checked: saturate
+ *       effort limits: 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
+ *   tau_unsaturated[7] the torque command before the effort (and rate) limits
+ *       unit N m|N; symbol tau; the law's torque before saturation
+ *   tau_safe[7] safe torque: gravity compensation and joint damping; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = g(q) - D q_dot
+ *       checked: safe
+ *   f[6] operational force command (tau = J^T f + null space)
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f; (13), 000
+ *   theta_dot_prime_cmd[6] filtered motion command Omega_m(B) theta_dot_prime_u
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_comm; (24), 000
+ *   f_c_cmd[6] filtered force command Omega_f(A) f_c_u
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol f_c_cmd; (25), 000
+ *   z_next[2] integrator state after this tick
+ *       unit N s; frame: coordinates on the columns of N; symbol z^+; z^+ = z + Deltat e, Fig. 5, 000
+ *   power[1] power of the measured wrench
+ *       unit W; symbol theta^T f'_meas; Fig. 6, 000
+ *   power_projected[1] power of the projected wrench: zero while the contacts hold
+ *       unit W; symbol theta^T Omega_f f'_meas; Figs. 6-7, 000
+ *   N[6x2, column-major] contact normals (6 x r, force vectors, columns linearly independent), LWA at the operational frame
+ *       unit 1, m; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol N; (16), 000
+ *   theta[6] relative velocity J q_dot - v_e = T beta
+ *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta; (15), 000
+ *   T_dot_beta[6] velocity-product term of the acceleration constraint, N^T T_dot_beta = -Ndot^T theta
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol T_dotbeta; (15), 000
+ *   alpha_meas[2] measured contact force magnitudes
+ *       unit N; frame: coordinates on the columns of N; symbol alpha_meas; Fig. 5, 000
+ *   pivot_ratio[1] smallest relative Cholesky pivot (0 where the rotation error is within ROTATION_ERROR_MARGIN of pi); below the threshold the call returns STATUS_SINGULAR
+ *       unit 1; min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 of the factorized matrices; 0 where |log(R_d R^T)| > pi - ROTATION_ERROR_MARGIN
+ *       checked: pivot
+ *   orthogonality[1] N^T T = 0 (3), 000: the tolerance less the largest cosine between a column of N and one of T; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; ORTHOGONALITY_TOLERANCE - max_ij |N_i^T T_j| / (|N_i| |T_j|)
+ *       checked: condition
+ *   stability[1] the gains inside the sampled loop's stability region (> 0); else STATUS_INVALID_INPUT
+ *       unit 1; min_i min(1 + k_p_i, 2 - 2 k_p_i - k_i_i dt), derive/proofs/force_loop_000.py
+ *       checked: condition
+ *   e[6] pose error: position p_d - p, rotation vector log(R_d R^T)
+ *       unit m, rad; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol e; e = [p_d - p; log(R_d R^T)], theta_dot'_u = a_d + K_P e + K_V (v_d - theta) - T_dotbeta, (24), 000
+ *   theta_dot_prime_u[6] unfiltered motion command
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol theta_dot'_u; (24), 000
+ *   rotation[1] R_d is a rotation: the tolerance less its largest departure from R^T R = 1, det R = 1; <= 0 returns STATUS_INVALID_INPUT
+ *       unit 1; UNIT_NORM_TOLERANCE - max(max_ij |(R_d^T R_d - 1)_ij|, |det R_d - 1|)
+ *       checked: condition
+ */
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_Q_LEN 7
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_Q_DOT_LEN 7
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_V_E_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_F_MEAS_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_LAMBDA_0O_LEN 36
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_LAMBDA_0O_ROWS 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_LAMBDA_0O_COLS 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_ALPHA_D_LEN 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_Z_LEN 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_P_LEN 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_I_LEN 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_DT_LEN 1
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_PHI_E_LEN 36
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_PHI_E_ROWS 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_PHI_E_COLS 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_B_E_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_P_D_LEN 3
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_R_D_LEN 9
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_R_D_ROWS 3
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_R_D_COLS 3
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_V_D_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_A_D_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_P_POSE_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_V_POSE_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_IN_TAU_0_LEN 7
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_TAU_LEN 7
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_TAU_UNSATURATED_LEN 7
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_TAU_SAFE_LEN 7
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_F_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_THETA_DOT_PRIME_CMD_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_F_C_CMD_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_Z_NEXT_LEN 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_POWER_LEN 1
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_POWER_PROJECTED_LEN 1
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_N_LEN 12
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_N_ROWS 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_N_COLS 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_THETA_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_T_DOT_BETA_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_ALPHA_MEAS_LEN 2
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_PIVOT_RATIO_LEN 1
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_ORTHOGONALITY_LEN 1
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_STABILITY_LEN 1
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_E_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_THETA_DOT_PRIME_U_LEN 6
+#define PANDA_ROD_TICK_000_PD_LAMBDA_OUT_ROTATION_LEN 1
+typedef struct {
+  casadi_real q[PANDA_ROD_TICK_000_PD_LAMBDA_IN_Q_LEN];
+  casadi_real q_dot[PANDA_ROD_TICK_000_PD_LAMBDA_IN_Q_DOT_LEN];
+  casadi_real v_e[PANDA_ROD_TICK_000_PD_LAMBDA_IN_V_E_LEN];
+  casadi_real f_meas[PANDA_ROD_TICK_000_PD_LAMBDA_IN_F_MEAS_LEN];
+  casadi_real Lambda_0o[PANDA_ROD_TICK_000_PD_LAMBDA_IN_LAMBDA_0O_LEN];
+  casadi_real alpha_d[PANDA_ROD_TICK_000_PD_LAMBDA_IN_ALPHA_D_LEN];
+  casadi_real z[PANDA_ROD_TICK_000_PD_LAMBDA_IN_Z_LEN];
+  casadi_real k_p[PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_P_LEN];
+  casadi_real k_i[PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_I_LEN];
+  casadi_real dt[PANDA_ROD_TICK_000_PD_LAMBDA_IN_DT_LEN];
+  casadi_real Phi_e[PANDA_ROD_TICK_000_PD_LAMBDA_IN_PHI_E_LEN];
+  casadi_real b_e[PANDA_ROD_TICK_000_PD_LAMBDA_IN_B_E_LEN];
+  casadi_real p_d[PANDA_ROD_TICK_000_PD_LAMBDA_IN_P_D_LEN];
+  casadi_real R_d[PANDA_ROD_TICK_000_PD_LAMBDA_IN_R_D_LEN];
+  casadi_real v_d[PANDA_ROD_TICK_000_PD_LAMBDA_IN_V_D_LEN];
+  casadi_real a_d[PANDA_ROD_TICK_000_PD_LAMBDA_IN_A_D_LEN];
+  casadi_real K_P_pose[PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_P_POSE_LEN];
+  casadi_real K_V_pose[PANDA_ROD_TICK_000_PD_LAMBDA_IN_K_V_POSE_LEN];
+  casadi_real tau_0[PANDA_ROD_TICK_000_PD_LAMBDA_IN_TAU_0_LEN];
+} panda_rod_tick_000_pd_lambda_in;
+typedef struct {
+  casadi_real tau[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_TAU_LEN];
+  casadi_real tau_unsaturated[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_TAU_UNSATURATED_LEN];
+  casadi_real tau_safe[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_TAU_SAFE_LEN];
+  casadi_real f[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_F_LEN];
+  casadi_real theta_dot_prime_cmd[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_THETA_DOT_PRIME_CMD_LEN];
+  casadi_real f_c_cmd[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_F_C_CMD_LEN];
+  casadi_real z_next[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_Z_NEXT_LEN];
+  casadi_real power[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_POWER_LEN];
+  casadi_real power_projected[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_POWER_PROJECTED_LEN];
+  casadi_real N[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_N_LEN];
+  casadi_real theta[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_THETA_LEN];
+  casadi_real T_dot_beta[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_T_DOT_BETA_LEN];
+  casadi_real alpha_meas[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_ALPHA_MEAS_LEN];
+  casadi_real pivot_ratio[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_PIVOT_RATIO_LEN];
+  casadi_real orthogonality[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_ORTHOGONALITY_LEN];
+  casadi_real stability[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_STABILITY_LEN];
+  casadi_real e[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_E_LEN];
+  casadi_real theta_dot_prime_u[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_THETA_DOT_PRIME_U_LEN];
+  casadi_real rotation[PANDA_ROD_TICK_000_PD_LAMBDA_OUT_ROTATION_LEN];
+} panda_rod_tick_000_pd_lambda_out;
+typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
+  panda_rod_tick_000_pd_lambda_in flushed;  /* the inputs with |x| < PANDA_ROD_TINY_INPUT read as 0, when any is */
+  const casadi_real* arg[19];
+  casadi_real* res[19];
+  casadi_int iw[1];
+  casadi_real w[498];
+} panda_rod_tick_000_pd_lambda_workspace;
+/* Evaluate once; returns a PANDA_ROD_STATUS_* code (outputs zero when negative, kept when
+   positive: degraded). */
+int panda_rod_tick_000_pd_lambda_eval(const panda_rod_tick_000_pd_lambda_in* in, panda_rod_tick_000_pd_lambda_out* out, panda_rod_tick_000_pd_lambda_workspace* work);
+/* Evaluate n stacked inputs in[0..n) into out[0..n) with one workspace; status[k] (if
+   status != NULL) is element k's code. Returns the most negative element status,
+   or where none is negative the largest (0: every input OK).
+   n == 0: returns OK and writes nothing (any pointer may be NULL).
+   n < 0: returns PANDA_ROD_STATUS_INVALID_INPUT and writes nothing, neither out nor status.
+   n > 0 with in, out or work NULL: every element is refused: status[0..n) =
+   PANDA_ROD_STATUS_NULL_POINTER (if status != NULL), out[0..n) zeroed (if out != NULL);
+   returns PANDA_ROD_STATUS_NULL_POINTER. */
+int panda_rod_tick_000_pd_lambda_eval_batch(long n, const panda_rod_tick_000_pd_lambda_in* in, panda_rod_tick_000_pd_lambda_out* out, panda_rod_tick_000_pd_lambda_workspace* work, int* status);
+/* sizeof of panda_rod_tick_000_pd_lambda_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
+size_t panda_rod_tick_000_pd_lambda_sizeof(int which);
 
 #ifdef __cplusplus
 } /* extern "C" */
