@@ -336,6 +336,7 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     # and a reachable pose error, on the Panda of panda_rod unless a task is named
     # (TASK_PRECONDITIONS)
     "tick_000_pd": _all(_stable_force_gains, _pose_reference("panda_rod")),
+    "tick_000_pd_lambda": _all(_stable_force_gains, _pose_reference("panda_rod")),  # A = Lambda_0
     "tick_004": _pose_reference("panda_push"),  # 004's push tick: R_d a rotation near the frame's
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
@@ -346,6 +347,7 @@ precondition the kernel evaluates, which independent random inputs break)."""
 
 TASK_PRECONDITIONS: dict[str, Callable[[str], Callable[[dict, np.random.Generator], dict]]] = {
     "tick_000_pd": lambda task: _all(_stable_force_gains, _pose_reference(task)),
+    "tick_000_pd_lambda": lambda task: _all(_stable_force_gains, _pose_reference(task)),
     "tick_004": _pose_reference,
 }
 """Function kind -> its PRECONDITIONS recipe for the robot of a named task (tick_000_pd's pose

@@ -16,6 +16,8 @@ from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
 from hybridgen.runtime.scenarios import mujoco_scenes as ms
 
+from reference import rel_err
+
 ROOT = Path(__file__).resolve().parents[1]
 HORIZON = 1.2  # s
 
@@ -310,6 +312,67 @@ def test_rod_frictionless_like_the_osc(panda_push):
     assert f["impedance"]["force_error_mean"] > 0.5, f["impedance"]
     with pytest.raises(ValueError, match="two face-vertex"):
         ms.rod(module, panda_push[0], "osc", duration=0.01)
+
+
+def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
+    """The rod scene's one tick_000_pd_lambda call a tick, replayed on every tick of 0.8 s
+    with mu = 0.3 (the motion from 0.5 s, slip and contact loss): the four calls it replaced,
+    contact -> contact_dynamics (Lambda_0) -> force_loop -> decoupled_control with
+    A = Lambda_0, B = inv(Lambda_0) and the pose error on this tick's q (Pinocchio), give the
+    same torque and z to 1e-12 relative. MuJoCo's body pose after mj_step is that of the
+    previous substep (it lags q by 0.5 ms): the scene's former pose error, from that pose,
+    differs by more than 1e-6 m or rad at some tick, which is why the figures moved
+    (docs/mujoco.md)."""
+    import pinocchio as pin
+
+    from hybridgen.runtime.scenarios.common import pose_error
+    from hybridgen.runtime.scenarios.mujoco_contact import (
+        DT,
+        FORCE_KI,
+        FORCE_KP,
+        K_P,
+        K_V,
+        TAU_0,
+    )
+
+    task = load_task(ROOT / "tasks" / "panda_rod.toml")
+    module = load(ROOT / "generated" / "panda_rod")
+    ticks = []
+    run = ms._run
+
+    def recording(plant, task, controller, desired, generated, duration, scene, **kw):
+        def tick(t, x, f_meas, s, e):
+            tau = generated(t, x, f_meas, s, e)
+            ticks.append((x, f_meas, s, e, tau))
+            return tau
+        return run(plant, task, controller, desired, tick, duration, scene, **kw)
+
+    monkeypatch.setattr(ms, "_run", recording)
+    assert ms.rod(module, task, "generated", 0.3, False, 0.8).figures["refusals"] == 0
+    model, data = task.robot.model, task.robot.model.createData()
+    zeros6, zeros66, z = np.zeros(6), np.zeros((6, 6)), np.zeros(2)
+    worst, stale = 0.0, 0.0
+    for x, f_meas, s, e_mujoco, tau in ticks:
+        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
+        geometry = {"N": c["N"], "T": c["T"], "T_dot_beta": c["T_dot_beta"]}
+        L0 = module["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, **geometry, Phi_e=zeros66,
+                                        b_e=zeros6)["Lambda_0"]
+        pin.framesForwardKinematics(model, data, x.q)
+        e = pose_error(s.p_d, s.R_d, data.oMf[task.robot.frame_id].homogeneous)
+        fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"], Lambda_0o=zeros66,
+                                  alpha_d=s.alphas, z=z, k_p=np.full(2, FORCE_KP),
+                                  k_i=np.full(2, FORCE_KI), dt=np.array([DT]))
+        u = s.a_d + K_V * (s.v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+        ref = module["decoupled_control"](
+            q=x.q, q_dot=x.v, **geometry, Phi_e=zeros66, b_e=zeros6, A=L0,
+            B=np.linalg.inv(L0), theta_dot_prime_u=u, f_c_u=fl["f_c_u"],
+            tau_0=-TAU_0 * x.v)["tau"]
+        worst = max(worst, rel_err(tau, ref))
+        stale = max(stale, float(np.abs(e_mujoco - e).max()))
+        z = fl["z_next"]
+    assert len(ticks) == 800
+    assert worst < 1e-12, worst
+    assert stale > 1e-6, stale
 
 
 def test_sphere_bad_input(ur5_sphere, panda_push):

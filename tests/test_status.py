@@ -569,7 +569,8 @@ PIVOT_RECIPES: dict[str, Callable[[dict], dict]] = {
 # surface_coordinates, grasp).
 SINGULAR_BY_CONFIGURATION = {
     "wrist_tick", "cole_control", "surface_coordinates", "grasp", "surface_dynamics",
-    "tick_000", "tick_000_special", "tick_000_real", "tick_000_pd", "tick_001", "hand_control",
+    "tick_000", "tick_000_special", "tick_000_real", "tick_000_pd", "tick_000_pd_lambda",
+    "tick_001", "hand_control",
     "coupled_dynamics", "force_control", "motion_control", "tick_003_force", "tick_003_motion",
     "tick_004", "parallel_pid", "parallel_pid_adaptive_gravity", "parallel_output_feedback",
     "task_space_dynamics", "task_space_regressor", "gravity_regressor",

@@ -83,7 +83,7 @@ def rod_scenario(
     A = B = 1 with ``unit_metrics`` (any SPD pair gives (24), (25)). The reciprocity monitor
     (Figs. 6-7) supervises the contacts: once |theta^T Omega_f(Lambda_0o) f_meas| exceeds
     ``monitor_threshold`` (W) a contact is taken as lost and the force commands are dropped
-    (f_c_u = 0), which keeps the arm from pushing into empty space.
+    (f_c_u = 0, the integrator z held), which keeps the arm from pushing into empty space.
     ``target_offset`` (m, world) shifts the desired position, e.g. into a face, as a wrong
     estimate of the environment's geometry would: the motion command then has components
     along N, which the filter Omega_m(B) must remove.
@@ -95,6 +95,11 @@ def rod_scenario(
     sample (exact instantaneous plant dynamics), the powers of Figs. 6-7, the gaps, the plant's
     state (q, v, y, y_dot) and held torque, the desired pose, velocity and acceleration
     (p_d, R_d, v_d, a_d), the sensor reading f_meas and the force loop's z after the update.
+    Each sample is one ``tick_000_pd_lambda`` call (``tick_000_pd`` with ``unit_metrics``):
+    the pose PD on this sample's theta, Lambda_0 the tick's own; ``filtered=False`` and a
+    controller module without that tick run contact -> contact_dynamics -> force_loop ->
+    decoupled_control with the law between them (equal to the tick to 1e-12,
+    tests/test_ticks_lambda.py), and ``dynamics`` gives the held rod's Lambda_0o at R(q).
     """
     ctrl = controller_module or module
     vertices = vertices_of(task, {1: release_time})
@@ -129,59 +134,95 @@ def rod_scenario(
     last: dict[str, ContactDynamics] = {}
     tripped = False
     zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
+    tick = "tick_000_pd" if unit_metrics else "tick_000_pd_lambda"
+    fused = filtered and tick in ctrl.functions
+    r = contact.rank
+    gains = {"k_p": np.full(r, 0.2), "k_i": np.full(r, 5.0), "dt": np.array([dt])}
+    dropped = {"k_p": np.zeros(r), "k_i": np.zeros(r), "dt": np.array([dt])}
+    pose_gains = {"K_P_pose": np.full(6, kp), "K_V_pose": np.full(6, kd)}
 
-    def controller(t: float, x: State) -> np.ndarray:
-        nonlocal z, tripped
-        env = environment
-        v_e = env.v_e(x.y_dot) if env else zeros6
-        Phi_e = env.Phi_e() if env else zeros66
-        b_e = env.b_e(t, x.y, x.y_dot) if env else zeros6
-        c = ctrl["contact"](q=x.q, q_dot=x.v, v_e=v_e)
-        cd = ctrl["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, N=c["N"], T=c["T"],
-                                      T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e, b_e=b_e)
-        L0 = cd["Lambda_0"]
-        kinematics = module["dynamics"](q=x.q, q_dot=x.v)
-        oMf = kinematics["oMf"]
+    def one_tick(x: State, env: dict[str, np.ndarray], t: float, f_meas: np.ndarray | None,
+                 L0o: np.ndarray, alpha_d: np.ndarray) -> dict[str, np.ndarray]:
+        """One ``tick`` call (A = B = 1 passed to tick_000_pd with ``unit_metrics``); once the
+        monitor trips, alpha_d = k_p = k_i = 0, so f_c_u = N (alpha_d + k_p e + k_i z+) = 0
+        (the tick that trips is called again so)."""
+        nonlocal tripped
+        if f_meas is None:  # the first sample reads N alpha_d at this sample's N
+            f_meas = ctrl["contact"](q=x.q, q_dot=x.v, v_e=env["v_e"])["N"] @ alpha_d
         p_d, R_d, v_d, a_d = desired(t, x.y)
-        e = pose_error(p_d, R_d, oMf)
+        metrics = {"A": np.eye(6), "B": np.eye(6)} if unit_metrics else {}
+        inputs = {"q": x.q, "q_dot": x.v, **env, "f_meas": f_meas, "Lambda_0o": L0o, "z": z,
+                  "p_d": p_d, "R_d": R_d, "v_d": v_d, "a_d": a_d, "tau_0": -5.0 * x.v,
+                  **metrics, **pose_gains}
+        if not tripped:
+            out = ctrl[tick](**inputs, alpha_d=alpha_d, **gains)
+            tripped = abs(out["power_projected"].item()) > monitor_threshold
+        if tripped:
+            out = ctrl[tick](**inputs, alpha_d=np.zeros(r), **dropped)
+        return {**out, "p_d": p_d, "R_d": R_d, "v_d": v_d, "a_d": a_d, "f_meas": f_meas}
+
+    def four_calls(x: State, env: dict[str, np.ndarray], t: float, f_meas: np.ndarray | None,
+                   L0o: np.ndarray, alpha_d: np.ndarray,
+                   kinematics: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """contact -> contact_dynamics (Lambda_0) -> force_loop -> decoupled_control, for
+        ``filtered=False`` (Eq. (21) on the unfiltered commands) and for a controller module
+        without ``tick``."""
+        nonlocal tripped
+        c = ctrl["contact"](q=x.q, q_dot=x.v, v_e=env["v_e"])
+        cd = ctrl["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, N=c["N"], T=c["T"],
+                                      T_dot_beta=c["T_dot_beta"], Phi_e=env["Phi_e"],
+                                      b_e=env["b_e"])
+        L0 = cd["Lambda_0"]
+        p_d, R_d, v_d, a_d = desired(t, x.y)
+        e = pose_error(p_d, R_d, kinematics["oMf"])
         theta_dot_prime_u = a_d + kd * (v_d - c["theta"]) + kp * e - c["T_dot_beta"]
-        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * t), 8.0])
-        L0o = object_inertia(payload, oMf[:3, :3])
-        if "dyn" in last:  # the wrist sensor reads the previous sample's wrench
-            f_meas = measured_wrench(last["dyn"], L0o)
-        else:
-            f_meas = c["N"] @ alpha_d
+        f_meas = c["N"] @ alpha_d if f_meas is None else f_meas
         fl = ctrl["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"], Lambda_0o=L0o,
-                                alpha_d=alpha_d, z=z, k_p=np.full(2, 0.2),
-                                k_i=np.full(2, 5.0), dt=np.array([dt]))
-        z = fl["z_next"]
+                                alpha_d=alpha_d, z=z, **gains)
         tripped = tripped or abs(fl["power_projected"].item()) > monitor_threshold
         f_c_u = np.zeros(6) if tripped else fl["f_c_u"]
         out = ctrl["decoupled_control"](
-            q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=Phi_e,
-            b_e=b_e, A=np.eye(6) if unit_metrics else L0,
-            B=np.eye(6) if unit_metrics else np.linalg.inv(L0), theta_dot_prime_u=theta_dot_prime_u,
-            f_c_u=f_c_u,
-            tau_0=-5.0 * x.v)
+            q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"],
+            Phi_e=env["Phi_e"], b_e=env["b_e"], A=np.eye(6) if unit_metrics else L0,
+            B=np.eye(6) if unit_metrics else np.linalg.inv(L0),
+            theta_dot_prime_u=theta_dot_prime_u, f_c_u=f_c_u, tau_0=-5.0 * x.v)
         tau = out["tau"]
         if not filtered:
-            f = (L0 @ (theta_dot_prime_u + Phi_e @ f_c_u + c["T_dot_beta"] + b_e) + f_c_u
-                 + cd["mu_p"])
+            f = (L0 @ (theta_dot_prime_u + env["Phi_e"] @ f_c_u + c["T_dot_beta"] + env["b_e"])
+                 + f_c_u + cd["mu_p"])
             tau = kinematics["J"].T @ f
+        return {**c, **fl, **out, "tau": tau, "e": e, "p_d": p_d, "R_d": R_d, "v_d": v_d,
+                "a_d": a_d, "f_meas": f_meas}
+
+    def controller(t: float, x: State) -> np.ndarray:
+        nonlocal z
+        env = {"v_e": environment.v_e(x.y_dot) if environment else zeros6,
+               "Phi_e": environment.Phi_e() if environment else zeros66,
+               "b_e": environment.b_e(t, x.y, x.y_dot) if environment else zeros6}
+        alpha_d = np.array([10.0 + 3.0 * np.sin(3.0 * t), 8.0])
+        kinematics = module["dynamics"](q=x.q, q_dot=x.v)  # the true model's, for Lambda_0o
+        L0o = object_inertia(payload, kinematics["oMf"][:3, :3])
+        # the wrist sensor reads the previous sample's wrench
+        f_meas = measured_wrench(last["dyn"], L0o) if "dyn" in last else None
+        out = (one_tick(x, env, t, f_meas, L0o, alpha_d) if fused
+               else four_calls(x, env, t, f_meas, L0o, alpha_d, kinematics))
+        z = z if tripped else out["z_next"]  # the integrator holds once the monitor trips
+        tau, e = out["tau"], out["e"]
         dyn = plant.solve(t, x, tau, stabilize=False)
         a_e = environment.a_e(dyn.s_ddot) if environment else zeros6
-        theta_dot_prime = dyn.frame_acceleration - a_e - c["T_dot_beta"]
+        theta_dot_prime = dyn.frame_acceleration - a_e - out["T_dot_beta"]
         last["dyn"] = dyn
         log.add(t=t, pose_error=np.linalg.norm(e[:3]), orientation_error=np.linalg.norm(e[3:]),
-                alpha=dyn.alpha, alpha_d=alpha_d, alpha_meas=fl["alpha_meas"],
+                alpha=dyn.alpha, alpha_d=alpha_d, alpha_meas=out["alpha_meas"],
                 motion_residual=relative(theta_dot_prime, out["theta_dot_prime_cmd"]),
                 force_residual=relative(dyn.f_c, out["f_c_cmd"]),
-                power=fl["power"].item(), power_projected=fl["power_projected"].item(),
-                power_end_effector=float((c["theta"] + v_e) @ (c["N"] @ fl["alpha_meas"])),
+                power=out["power"].item(), power_projected=out["power_projected"].item(),
+                power_end_effector=float((out["theta"] + env["v_e"])
+                                         @ (out["N"] @ out["alpha_meas"])),
                 gap=np.abs(plant.gaps(t, x)).max() if plant.active(t) else 0.0,
                 separation=plant.separation(x, 1), s=x.y[0] if x.y.size else 0.0,
-                contact_lost=tripped, **_plant_record(x, tau), p_d=p_d, R_d=R_d, v_d=v_d,
-                a_d=a_d, f_meas=f_meas, z=z)
+                contact_lost=tripped, **_plant_record(x, tau), p_d=out["p_d"], R_d=out["R_d"],
+                v_d=out["v_d"], a_d=out["a_d"], f_meas=out["f_meas"], z=z)
         return tau
 
     simulate(plant, controller, state0, dt, duration)

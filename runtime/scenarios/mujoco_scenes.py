@@ -34,9 +34,10 @@ Paper 000's Fig. 1 (``rod``, tasks/panda_rod.toml, as ``contact.rod_scenario`` r
 ``ContactPlant``): the task's payload (the 0.4 kg rod) welded to the TCP, a ``ROD_END_RADIUS``
 sphere at each of the two vertices, each on a fixed box face normal to the vertex's normal;
 alpha_d = (10 + 3 sin 3t, 8) N ramped in over ``RAMP`` s, after ``MOVE`` s the rod slides
-5 cm sin 2t along n1 x n2 and turns 0.3 sin 2t rad about its axis. ``generated``: contact ->
-force_loop (the MuJoCo wrench at the contacts, so Lambda_0o = 0; k_p = 0.2, k_i = 5 s^-1) ->
-decoupled_control (21) with A = Lambda_0, B = Lambda_0^-1 on generated/panda_rod; the
+5 cm sin 2t along n1 x n2 and turns 0.3 sin 2t rad about its axis. ``generated``: one
+``tick_000_pd_lambda`` call a tick on generated/panda_rod, contact -> force_loop (the MuJoCo
+wrench at the contacts, so Lambda_0o = 0; k_p = 0.2, k_i = 5 s^-1) -> decoupled_control (21)
+with A = Lambda_0, B = Lambda_0^-1 of the tick's own model and the pose PD inside; the
 baselines with N the two contacts' wrench basis.
 
 Paper 001's Example 2 (``sphere``, tasks/ur5_sphere.toml, as ``surfaces.cole_scenario``
@@ -1089,8 +1090,9 @@ def rod_motion(task: Task, mu: float, stiff: bool
 
 def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
-    """000 Fig. 1 on MuJoCo (module docstring): ``controller`` ("generated": contact ->
-    force_loop -> decoupled_control, A = Lambda_0, B = Lambda_0^-1, as ``rod_scenario``),
+    """000 Fig. 1 on MuJoCo (module docstring): ``controller`` ("generated": one
+    ``tick_000_pd_lambda`` call a tick, contact -> force_loop -> decoupled_control with
+    A = Lambda_0, B = Lambda_0^-1 and the pose PD on this tick's theta, as ``rod_scenario``),
     friction ``mu``, ``duration`` s from rest at the reference configuration."""
     if controller not in ("generated", "osc", "impedance"):
         raise ValueError(f"controller must be generated, osc or impedance, got {controller!r}")
@@ -1102,24 +1104,18 @@ def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
     plant, desired = rod_motion(task, mu, stiff)
     zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
     z = np.zeros(2)
+    tick = module["tick_000_pd_lambda"]
+    loop = {"Lambda_0o": zeros66, "k_p": np.full(2, FORCE_KP), "k_i": np.full(2, FORCE_KI),
+            "dt": np.array([DT]), "K_P_pose": np.full(6, K_P), "K_V_pose": np.full(6, K_V)}
 
     def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
                   e: np.ndarray) -> np.ndarray:
         nonlocal z
-        c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
-        L0 = module["contact_dynamics"](q=x.q, q_dot=x.v, f=zeros6, N=c["N"], T=c["T"],
-                                        T_dot_beta=c["T_dot_beta"], Phi_e=zeros66,
-                                        b_e=zeros6)["Lambda_0"]
-        u = s.a_d + K_V * (s.v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
-        fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
-                                  Lambda_0o=zeros66, alpha_d=s.alphas, z=z,
-                                  k_p=np.full(2, FORCE_KP), k_i=np.full(2, FORCE_KI),
-                                  dt=np.array([DT]))
-        z = fl["z_next"]
-        return module["decoupled_control"](
-            q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=zeros66,
-            b_e=zeros6, A=L0, B=np.linalg.inv(L0), theta_dot_prime_u=u, f_c_u=fl["f_c_u"],
-            tau_0=-TAU_0 * x.v)["tau"]
+        out = tick(q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, alpha_d=s.alphas, z=z,
+                   Phi_e=zeros66, b_e=zeros6, p_d=s.p_d, R_d=s.R_d, v_d=s.v_d, a_d=s.a_d,
+                   tau_0=-TAU_0 * x.v, **loop)
+        z = out["z_next"]
+        return out["tau"]
 
     return _run(plant, task, controller, desired, generated, duration, scene)
 
