@@ -66,9 +66,15 @@ CHAIN_DOFS = (2, 3, 4, 6, 8, 10, 12, 15, 20, 25, 30)
 COUNTED = ("dynamics", "contact", "force_loop", "decoupled_control", "tick_000",
            "surface_coordinates", "cole_control", "tick_001", "tick_000_special",
            "environment_coordinates", "filter_measures", "force_control", "motion_control",
-           "tick_003_force", "tick_003_motion", "unknown_env_control", "tick_004")
+           "tick_003_force", "tick_003_motion", "unknown_env_control", "tick_004",
+           "contact_dynamics", "tick_000_pd_lambda")
+# tick_000_pd_lambda's stages: the rod scenes' former four calls (contact_dynamics for A =
+# Lambda_0; their pose error, in numpy, is not counted); a task without one of the stages
+# (panda_plane: no contact_dynamics) gets no comparison.
 TICK_STAGES = {"tick_000": ("contact", "force_loop", "decoupled_control"),
                "tick_000_special": ("contact", "force_loop", "decoupled_control"),
+               "tick_000_pd_lambda": ("contact", "contact_dynamics", "force_loop",
+                                      "decoupled_control"),
                "tick_001": ("surface_coordinates", "cole_control"),
                "tick_003_force": ("environment_coordinates", "filter_measures", "force_control"),
                "tick_003_motion": ("environment_coordinates", "filter_measures",
@@ -346,7 +352,7 @@ def bench_task(task_name: str, build: Path, calls: int, reps: int, pinocchio_exe
                 result["pinocchio"]["command"], name, count_calls, out / "pinocchio")
             entry["count_ratio"] = count_ratio(entry["pinocchio_counts"], entry["counts"])
     result["ticks"] = {tick: tick_counts(result["functions"], tick) for tick in TICK_STAGES
-                       if tick in functions}
+                       if tick in functions and set(TICK_STAGES[tick]) <= set(functions)}
     result["python"] = {name: python_overhead(module[name], pools[name][:64],
                                               stats[name]["median_ns"], python_calls)
                         for name in ("dynamics", "decoupled_control") if name in functions}

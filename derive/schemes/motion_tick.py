@@ -17,6 +17,10 @@ relative acceleration thetadot = thetadot' + T_dot_beta obeys
 e_v' + K_V e_v + K_P e = 0 with e_v = v_d - theta: e'' + K_V e' + K_P e = 0 for the position
 error, and for the rotation vector to first order in |e|.
 
+``tick_000_pd_lambda`` is the same tick on 000's dynamically decoupled metrics A = Lambda_0,
+B = Lambda_0^-1 of its own operational space (no inputs A, B; docs/performance.md, "A = Λ_0
+inside the tick"): the rod scenes' controller.
+
 Refusals beyond tick_000's: ``rotation`` (a condition: R_d orthonormal with det +1 within
 UNIT_NORM_TOLERANCE, else STATUS_INVALID_INPUT) and a rotation error within
 ROTATION_ERROR_MARGIN of pi (log3 jumps by 2 pi there): STATUS_SINGULAR through
