@@ -116,6 +116,21 @@ def test_plate_changes_the_run_not_the_identities(tmp_path):
     assert "identity_residual" in loaded.rows[0]["detail"]
 
 
+def test_rod_sweep_runs_the_fused_tick(tmp_path):
+    """000's rod on a sprung fixture (examples/sweep/panda_rod_000.toml's draws), two 0.3 s
+    runs: rod_scenario's one tick_000_pd_lambda call a sample through the sweep's monitored
+    module (which lists the module's functions), contacts kept, the position error within
+    the spec's 1 mm, the degraded calls counted under the tick's name (none here)."""
+    body = ("[parameters]\nfixture_mass = { uniform = [0.5, 10.0] }\n"
+            "fixture_stiffness = { loguniform = [50.0, 5e4] }\n")
+    result = run_sweep(load_spec(spec_file(tmp_path, "panda_rod.toml", "decoupled_control",
+                                           body, samples=2, duration=0.3)),
+                       GENERATED, processes=False)
+    for row in result.rows:
+        assert row["outcome"] == "converged" and not row["contact_lost"], row
+        assert row["position_error"] < 1e-3 and row["degraded"] == 0, row
+
+
 def test_a_refusal_is_measured_not_raised(tmp_path):
     """omega = 2000 rad/s is unstable at dt = 1 ms: the state diverges until the generated
     inverse_dynamics refuses a non-finite q; the run is 'refused', the campaign goes on."""

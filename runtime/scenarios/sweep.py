@@ -386,6 +386,11 @@ class _Monitored:
 
         return call
 
+    @property
+    def functions(self) -> Any:
+        """The module's functions (a scenario picks a fused tick where the task has one)."""
+        return self._module.functions
+
 
 def plant_model(task: Task, payload_mass: float, mass_scale: float) -> pin.Model:
     """The plant's robot: the task's model with its links' inertias scaled by ``mass_scale``
