@@ -142,7 +142,8 @@ def _effort(fn) -> np.ndarray:
     return np.array(next(p for p in fn.spec["outputs"] if p["name"] == "tau")["limits"], float)
 
 
-@pytest.mark.parametrize("fn_name", ["tick_000", "tick_000_special", "tick_000_pd"])
+@pytest.mark.parametrize("fn_name", ["tick_000", "tick_000_special", "tick_000_pd",
+                                     "tick_000_pd_lambda"])
 def test_force_integral_is_held_at_the_effort_bound(fn_name):
     """Anti-windup of 000's fused ticks (derive.robot.integral_hold): z_i takes its step
     z + dt e while the integral's own torque c_i z_i, c_i = J^T (N_i + Lambda_0 Phi_e N_i) k_i

@@ -124,7 +124,8 @@ WRIST = ('[robot.wrist]\nmass = 0.4\ncom = [0.0, 0.0, 0.02]\n'
 
 
 @pytest.mark.parametrize("fn", ["contact_dynamics", "decoupled_control", "tick_000",
-                                "tick_000_real", "tick_000_pd", "unknown_env_control",
+                                "tick_000_real", "tick_000_pd", "tick_000_pd_lambda",
+                                "unknown_env_control",
                                 "wrist_tick"])
 def test_functions_of_lambda_0_need_six_joints(tmp_path, fn):
     """A 5-DoF arm (so101, gripper locked) with a point contact: J M^-1 J^T (6 x 6) has rank 5
