@@ -18,14 +18,24 @@ Control law (45) generalised to an object with inertia: with w = u_d'' + k_v e_r
 Y'_w = Ubar^-1 (J_r w + J_r' u' - Ubar' Y), q''_w = J^-1 (G^T Y'_w + G'^T Y - J' q'),
 
     tau = M q''_w + N + J^T f_c,
-    f_c = G^+ (M_o Y'_w + b_o + Ubar^T B (lambda_d + k_f z+)) + f_N,   f_N = s f_sq in null(G),
+    f_c = G^+ (M_o Y'_w + b_o + Ubar^T (B (lambda_d + k_f z+) + f_T)) + f_N,
+    f_N = s f_sq in null(G),   f_T = P^T f_meas - B lambda   (F1),
 
 which for M_o = 0, b_o = 0 and without the velocity-product terms is (45) with
 H~ = J^-1 G^T Ubar^-1 J_r and tau_n = J^T G^+ Ubar^T B (lambda_d + k_f int e_f). The closed loop
 is again e_r'' + k_v e_r' + k_p e_r = 0 and e_f + k_f int e_f = 0, and the actual internal force
 equals f_N. f_sq = (1 - G^+ G) [n_1; ...; n_m] (the inward normals projected on null(G)); the
 squeeze s is the smallest in [0, s_max] (40 bisection steps) with mu f_n,i - |f_t,i| >= margin
-at every contact.
+at every contact (F2): on the whole f_c, the friction term G^+ Ubar^T f_T included.
+
+(F1), docs/real-contact.md: the measured wrench f_meas (LWA at the law's p_o = X_s[:3]) in X_s
+coordinates is P^T f_meas = B lambda + f_T, lambda = (B^T B)^-1 B^T P^T f_meas, f_T (6) its part
+along the surface (B^T f_T = 0: the tip's friction, and any moment about p_o, e.g. from a
+contact point off the law's p_o). The surface pushes back on the object with -Ubar^T P^T f_meas
+= -U^T f_meas = -Ubar^T (B lambda + f_T) (U^T [f; m] = [f; r_s x f + m], the wrench at the
+centre of mass), of which (39)-(45) model only the B part; adding Ubar^T f_T (the last
+measurement) to the inverted object equation restores it in all six directions (G G^+ = 1).
+f_T = 0 (a frictionless surface: f_meas = P^-T B lambda) leaves Theorem 4's law as it was.
 
 The object's pose is measured from the fingertips (rigid grasp): R from the triad of the first
 three contacts, x_o from their centroid, Y = (G G^T)^-1 G J q_dot; ``grasp_residual`` is the
@@ -115,12 +125,14 @@ PORT_GRASP_RESIDUAL = Port("m", "max_i |p_i − x_o − R c_i|", "rigid grasp: p
                            "largest fingertip-to-contact-point distance of the rigid-grasp fit "
                            "(slip or a wrong grasp model); above the tolerance the call returns "
                            "STATUS_OFF_MODEL", frame="world")
-PORT_F_MEAS = Port("N, N m", "w", "f_c = Pᵀ w, (36), 001", "measured wrench the tool applies "
-                   "to the surface, LWA at p_o", frame="LOCAL_WORLD_ALIGNED at the tool point "
-                   "p_o, linear first")
+PORT_F_MEAS = Port("N, N m", "w", "Pᵀ w = B λ + f_T, (36), 001; (F1)", "measured wrench the "
+                   "tool applies to the surface, LWA at the law's p_o (X_s[:3] of grasp): its "
+                   "B part gives lambda, the rest f_T (friction, a moment about p_o) enters the "
+                   "object's wrench equation", frame="LOCAL_WORLD_ALIGNED at the tool point "
+                   "p_o as the fingertips measure it, linear first")
 PORT_TAU = Port("N m|N", "τ", "τ = M q̈_w + N + Jᵀ f_c, (45), 001", "joint torque command")
-PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ B (λ_d + k_f z⁺)) + s f_sq, "
-                "(39), (45), 001", "commanded fingertip forces on the object (3m)",
+PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ (B (λ_d + k_f z⁺) + f_T)) + s f_sq, "
+                "(39), (45), 001; (F1)", "commanded fingertip forces on the object (3m)",
                 frame=_FINGERTIPS)
 PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
                         "of the factorized matrices", "smallest relative Cholesky pivot (G G^T, "
@@ -237,9 +249,11 @@ def build_hand_control(task: Task) -> Derived:
     k_f, dt,
     mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
     friction_margin, grasp_residual, residual, pivot_ratio): Theorem 4, Eq. (45), for an
-    object with inertia.
+    object with inertia, with the measured wrench's part along the surface f_T in the object's
+    wrench equation (F1) and the squeeze chosen for the whole f_c (F2) (module docstring).
 
-    f_meas: the measured wrench the tool applies to the surface (LWA at p_o); mu: friction
+    f_meas: the measured wrench the tool applies to the surface (6, N and N m, LWA at the
+    law's p_o, X_s[:3] of ``grasp``: its normal part gives lambda, the rest f_T); mu: friction
     coefficient of the fingertips; margin: the smallest mu f_n - |f_t| wanted (N, >= 0); s_max:
     the largest squeeze allowed (N, >= 0); margins (m): mu f_n - |f_t| of the commanded contact
     forces; friction_margin = min(margins) - margin (< 0: MARGIN_NOT_REACHED, f_c the law's best
@@ -262,7 +276,11 @@ def build_hand_control(task: Task) -> Derived:
     u, u_dot, phi, p_u = _measured_u(task, g, u_guess)
     _, J_r, J_r_dot_u_dot, B, _ = surface_terms(spec, u, u_dot)
     BtB = Cholesky(cs.mtimes(B.T, B))
-    lam = BtB.solve(cs.mtimes(B.T, cs.mtimes(g.P_T, f_meas)))
+    # (F1): the measured wrench's part along the surface f_T = P^T f_meas - B lambda
+    # (B^T f_T = 0) pushes back on the object as -Ubar^T f_T; the law adds it to G f_c
+    P_T_f = cs.mtimes(g.P_T, f_meas)
+    lam = BtB.solve(cs.mtimes(B.T, P_T_f))
+    f_T = P_T_f - cs.mtimes(B, lam)
     e_r, e_f = wrap_angles(u_d - u, spec.angle_parameters), lambda_d - lam
     w = u_ddot_d + k_v * (u_dot_d - u_dot) + k_p * e_r
     Y_dot = cs.mtimes(g.U_bar_inv, cs.mtimes(J_r, w) + J_r_dot_u_dot - g.U_bar_dot_Y)
@@ -277,7 +295,7 @@ def build_hand_control(task: Task) -> Derived:
     UB = cs.mtimes(g.U_bar.T, B)
     z_next = integral_hold(task, z, z + dt * e_f,
                            k_f * cs.mtimes(g.J.T, cs.mtimes(g.G.T, g.GGt.solve(UB))))
-    F_o = M_o_Y + b_o + cs.mtimes(UB, lambda_d + k_f * z_next)
+    F_o = M_o_Y + b_o + cs.mtimes(UB, lambda_d + k_f * z_next) + cs.mtimes(g.U_bar.T, f_T)
     f_c0 = cs.mtimes(g.G.T, g.GGt.solve(F_o))  # G^+ F_o
     n_all = cs.vertcat(*g.normals)
     f_sq = n_all - cs.mtimes(g.G.T, g.GGt.solve(cs.mtimes(g.G, n_all)))

@@ -30,7 +30,7 @@
  * measured at generation with gcc 12.2.0 -O2:
  *   hand_pen_dynamics_eval                   <= 752 bytes
  *   hand_pen_grasp_eval                      <= 768 bytes
- *   hand_pen_hand_control_eval               <= 2048 bytes
+ *   hand_pen_hand_control_eval               <= 2096 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see HAND_PEN_STATUS_* below. A refusal takes precedence over a
@@ -313,7 +313,7 @@ int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_gras
 size_t hand_pen_grasp_sizeof(int which);
 
 /* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 2048 bytes.
+ * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 2096 bytes.
  *
  * Inputs:
  *   q[9] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -329,8 +329,8 @@ size_t hand_pen_grasp_sizeof(int which);
  *   lambda_d[1] desired contact force parameters (>= 0 on the unilateral columns of B: the robot presses along them)
  *       unit N, N m; frame: coordinates on the columns of B; symbol lambda_d; e_f = lambda_d - lambda, (20), 001
  *       checked: nonnegative
- *   f_meas[6] measured wrench the tool applies to the surface, LWA at p_o
- *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the tool point p_o, linear first; symbol w; f_c = P^T w, (36), 001
+ *   f_meas[6] measured wrench the tool applies to the surface, LWA at the law's p_o (X_s[:3] of grasp): its B part gives lambda, the rest f_T (friction, a moment about p_o) enters the object's wrench equation
+ *       unit N, N m; frame: LOCAL_WORLD_ALIGNED at the tool point p_o as the fingertips measure it, linear first; symbol w; P^T w = B lambda + f_T, (36), 001; (F1)
  *   z[1] force-error integrator state
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f; z^+ = z + Deltat e_f, (20), 001
  *   k_p[1] position gain, s^2 + k_v s + k_p Hurwitz
@@ -377,7 +377,7 @@ size_t hand_pen_grasp_sizeof(int which);
  *   z_next[1] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
  *   f_c[9] commanded fingertip forces on the object (3m)
- *       unit N; frame: world axes, 3 rows per fingertip; symbol f_c; f_c = G^+ (M_o Y_dot_w + b_o + U_bar^T B (lambda_d + k_f z^+)) + s f_sq, (39), (45), 001
+ *       unit N; frame: world axes, 3 rows per fingertip; symbol f_c; f_c = G^+ (M_o Y_dot_w + b_o + U_bar^T (B (lambda_d + k_f z^+) + f_T)) + s f_sq, (39), (45), 001; (F1)
  *   squeeze[1] internal force magnitude, f_N = s f_sq
  *       unit N; symbol s; f_N = s f_sq, (45), 001
  *   margins[3] mu f_n - |f_t| per contact for f_c (>= 0: inside the friction cone)
@@ -466,7 +466,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[15];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[243];
+  casadi_real w[256];
 } hand_pen_hand_control_workspace;
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

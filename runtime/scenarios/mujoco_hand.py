@@ -83,7 +83,7 @@ from .mujoco_contact import (
 from .mujoco_scenes import MOVE, RAMP, SETTLE, SceneRun, scene_figures
 from .surfaces import HAND_REFERENCE_Q, numeric_surface, pen_figure8
 
-CONTROLLERS = ("generated", "generated_friction", "osc", "impedance")
+CONTROLLERS = ("generated", "generated_frictionless", "osc", "impedance")
 TIP_RADIUS, GRIP_RADIUS, PEN_TIP_RADIUS = 0.002, 0.01, 0.001  # m
 FINGER_MU = 0.8  # fingertip friction (hand_scenario's mu, the controller's)
 PEN_FORCE = 0.5  # N: lambda_d (pen_figure8's)
@@ -222,7 +222,7 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         d = plant.data
         R_pen, c_pen = d.xmat[pen_id].reshape(3, 3).copy(), d.xpos[pen_id].copy()
         p_o = c_pen + R_pen @ tool
-        f_meas, m_o = np.zeros(3), np.zeros(3)
+        f_meas, tip_forces = np.zeros(3), []
         touching, held = 0, 0
         local = np.zeros(6)
         for i in range(d.ncon):
@@ -236,9 +236,8 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
             on_geom2 = con.frame.reshape(3, 3).T @ local[:3]
             force = on_geom2 if int(con.geom1) in plant.tool_geoms else -on_geom2
             f_meas += force
-            m_o += cross3(con.pos - p_o, force)
+            tip_forces.append((con.pos.copy(), force))
             touching += 1
-        wrench = np.concatenate([f_meas, m_o])  # the pen tip on the plane, LWA at p_o
         u_d, u_dot_d, u_ddot_d, lambda_d = _desired(trajectory, t)
         X_d = shape.phi(u_d)
         R_d = pin.rpy.rpyToMatrix(X_d[3:])
@@ -247,23 +246,21 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         if controller.startswith("generated"):
             try:
                 g = module["grasp"](q=x.q, q_dot=x.v)
-                G, J_hand = g["G"], g["J_hand"]
-                f_w = np.zeros(G.shape[1])
-                if controller == "generated_friction":
-                    r_o = pin.rpy.rpyToMatrix(g["X_s"][3:]) @ tool  # p_o - x_o, measured
-                    w_fr = np.concatenate([f_t, cross3(r_o, f_t)])  # (F1)
-                    f_w = np.linalg.lstsq(G, w_fr, rcond=None)[0]
-                extra = np.hypot(1.0, FINGER_MU) * max(  # (F2): the squeeze makes room for f_w
-                    float(np.linalg.norm(f_w[3 * i:3 * i + 3])) for i in range(grasp.fingers))
+                if controller == "generated":  # the pen tip on the plane, LWA at the law's p_o
+                    m_o = sum((cross3(pos - g["X_s"][:3], force) for pos, force in tip_forces),
+                              np.zeros(3))
+                    wrench = np.concatenate([f_meas, m_o])
+                else:  # the normal part only: hand_control without (F1)
+                    wrench = np.concatenate([n * (n @ f_meas), np.zeros(3)])
                 out = module["hand_control"](
                     q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
                     lambda_d=lambda_d, f_meas=wrench, z=z, k_p=np.array([k_p]),
                     k_v=np.array([k_v]), k_f=np.array([k_f]), dt=np.array([DT]),
-                    mu=np.array([FINGER_MU]), margin=np.array([MARGIN + extra]),
+                    mu=np.array([FINGER_MU]), margin=np.array([MARGIN]),
                     s_max=np.array([S_MAX]))
-                z, tau = out["z_next"], out["tau"] + J_hand.T @ f_w
+                z, tau = out["z_next"], out["tau"]
                 residual = float(out["grasp_residual"][0])
-                law_moment = float(np.linalg.norm((G @ out["f_c"])[3:]))
+                law_moment = float(np.linalg.norm((g["G"] @ out["f_c"])[3:]))
             except StatusError as err:
                 tau, refusals = err.kept["tau_safe"], refusals + 1
         else:
