@@ -1,6 +1,6 @@
 """Paper 001's hand (tasks/hand_pen.toml) on MuJoCo (runtime/scenarios/mujoco_hand.py): three
 fingers hold the pen by friction and press its tip on the plane while it starts the figure 8;
-the generated hand_control, with and without the tip's measured friction compensated, against
+the generated hand_control (fed the whole measured wrench, and its normal part only), against
 per-fingertip OSC and impedance baselines, at mu = 0 and 0.3 at the pen tip, 1.5 s runs."""
 
 from __future__ import annotations
@@ -32,9 +32,9 @@ def frictionless(hand_pen):
 def test_generated_hand_holds_the_pen_and_its_force(frictionless):
     """hand_control on MuJoCo's frictional fingertips: the whole run, the pen in the three
     fingers (no fingertip contact lost, the fingertips within 0.2 mm of their contact points:
-    the rigid grasp the law assumes, measured 0.09 mm) and on the plane (no tick without a
+    the rigid grasp the law assumes, measured 0.06 mm) and on the plane (no tick without a
     contact point), the 20 ms-mean force within 5 mN of 0.5 N (measured 1.1 mN), the tip
-    within 2 mm of u_d's point (0.9 mm) and the pen within 2 degrees of its angles; no
+    within 2 mm of u_d's point (1.45 mm) and the pen within 2 degrees of its angles (1.18); no
     refusal; the law's own grasp residual below its 1 mm tolerance."""
     f = frictionless["generated"]
     assert f["time"] == pytest.approx(1.5)
@@ -48,7 +48,7 @@ def test_generated_hand_holds_the_pen_and_its_force(frictionless):
 def test_generated_force_error_below_the_fingertip_baselines(frictionless):
     """Frictionless, the force error of hand_control is below both per-fingertip baselines'
     (measured 1.1 against 5.5 and 17 mN over 2 s), which hold the pen too (all three contacts
-    kept, under 0.3 mm of slip); their path errors are smaller (0.5, 0.4 against 1.0 mm):
+    kept, under 0.3 mm of slip); their path errors are smaller (0.5, 0.4 against 1.3 mm):
     recorded as measured, within 2 mm."""
     f = frictionless
     for base in ("osc", "impedance"):
@@ -64,35 +64,26 @@ def tip_friction(hand_pen):
     return {c: mh.hand(module, task, c, 0.3, 1.5).figures for c in mh.CONTROLLERS}
 
 
-def test_friction_compensation_leaves_the_frictionless_law_unchanged(frictionless):
-    """mu = 0 at the pen tip: no tangential force (4e-17 N, MuJoCo's rounding), so (F1)'s f_w
-    and (F2)'s extra margin vanish and generated_friction runs hand_control's ticks (measured:
-    the same figures to 1e-9)."""
-    f = frictionless
-    assert f["generated"]["friction_mean"] < 1e-12
-    for key in ("force_error_mean", "path_error_mean", "orientation_error_max", "slip_max"):
-        assert f["generated_friction"][key] == pytest.approx(f["generated"][key], rel=1e-9)
-
-
-def test_tip_friction_compensated_beats_the_fingertip_baselines(tip_friction):
-    """mu = 0.3 at the pen tip: hand_control alone leaves the tip stuck (its mean tangential
-    force 0.032 N, below mu lambda_d = 0.15 N: the law pushes the tip with its 20 g pen's
-    inertia only) and the pen pivots on it (measured 15.6 mm, 11.6 degrees); with the measured
-    friction added to the object wrench (F1) and the squeeze's room for it (F2) the tip slides
-    (0.149 N) and the force, path and tilt errors are below both baselines' (measured 5.3 mN,
-    2.08 mm, 1.85 degrees; OSC 96 mN, 2.51 mm, 2.14 degrees; impedance 39 mN, 4.81 mm, 4.29
-    degrees), the grasp kept (0.11 mm of slip)."""
+def test_tip_friction_in_the_law_beats_the_fingertip_baselines(tip_friction):
+    """mu = 0.3 at the pen tip: hand_control fed only the normal part of f_meas (Theorem 4's
+    frictionless law) leaves the tip stuck (its mean tangential force 0.032 N, below
+    mu lambda_d = 0.15 N: the law pushes the tip with its 20 g pen's inertia only) and the pen
+    pivots on it (measured 15.6 mm, 11.6 degrees); fed the whole measured wrench, its (F1)
+    term f_T puts the tip's friction into the object's wrench equation, the squeeze (F2) keeps
+    the fingertip cones with it, the tip slides (0.149 N) and the force, path and tilt errors
+    are below both baselines' (measured 4.0 mN, 1.81 mm, 1.42 degrees; OSC 96 mN, 2.51 mm,
+    2.14 degrees; impedance 39 mN, 4.81 mm, 4.29 degrees), the grasp kept (0.09 mm)."""
     f = tip_friction
     mu_lambda = 0.3 * mh.PEN_FORCE
-    assert f["generated"]["friction_mean"] < 0.5 * mu_lambda
-    assert f["generated"]["path_error_mean"] > 5e-3
-    comp = f["generated_friction"]
-    assert comp["time"] == pytest.approx(1.5) and comp["refusals"] == 0
-    assert comp["fingertip_loss"] == 0 and comp["contact_loss"] == 0
-    assert comp["slip_max"] < 3e-4 and comp["friction_mean"] > 0.9 * mu_lambda
+    assert f["generated_frictionless"]["friction_mean"] < 0.5 * mu_lambda
+    assert f["generated_frictionless"]["path_error_mean"] > 5e-3
+    law = f["generated"]
+    assert law["time"] == pytest.approx(1.5) and law["refusals"] == 0
+    assert law["fingertip_loss"] == 0 and law["contact_loss"] == 0
+    assert law["slip_max"] < 3e-4 and law["friction_mean"] > 0.9 * mu_lambda
     for base in ("osc", "impedance"):
         for key in ("force_error_mean", "path_error_mean", "orientation_error_max"):
-            assert comp[key] < f[base][key], (base, key, comp, f[base])
+            assert law[key] < f[base][key], (base, key, law, f[base])
 
 
 def test_bad_input(hand_pen):

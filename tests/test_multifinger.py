@@ -32,6 +32,7 @@ from reference import rel_err, zoh_pd_response
 ROOT = Path(__file__).resolve().parents[1]
 K_P, K_V, K_F, MU, MARGIN = 100.0, 20.0, 5.0, 0.8, 0.2
 PEN_SCALE = np.array([0.02, 0.02, 0.2, 0.2, 0.2])  # amplitudes of hand_pen's random u
+PEN_NORMAL = np.array([0.2, -0.1, -1.0]) / np.linalg.norm([0.2, -0.1, -1.0])  # B's, into the plane
 
 
 @pytest.fixture(scope="module")
@@ -146,7 +147,8 @@ def test_grasp_function_against_pinocchio(task, module, plant):
 def _control(module, state, rng):
     u_d, u_dot_d, u_ddot_d = (0.02 * rng.standard_normal(5) for _ in range(3))
     lambda_d, z = np.array([0.5]), 0.05 * rng.standard_normal(1)
-    f_meas = np.concatenate([rng.standard_normal(3), np.zeros(3)])
+    # the frictionless plant's reading: a force along the plane's normal (f_T = 0, (F1))
+    f_meas = np.concatenate([PEN_NORMAL * rng.uniform(0.0, 1.0), np.zeros(3)])
     out = module["hand_control"](
         q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
         f_meas=f_meas, z=z, k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
@@ -187,6 +189,62 @@ def test_theorem_4_identities_48_and_51_on_the_plant(task, module, plant):
     record_error("hand_pen", "fingertip forces vs commanded", worst_f, 20)
     assert worst < 1e-9 and worst_f < 1e-9
 
+
+
+def test_measured_friction_enters_the_object_wrench_equation(task, module, plant):
+    """(F1) against numpy on 20 seeded states: f_meas = [lambda n + f_t; m] (f_t along the
+    plane, m a moment about p_o, both random) changes f_c by G^+ [f_t; r_o x f_t + m] and tau
+    by J^T of it (s_max = 0: no squeeze), G^T = J_oc T^-1 and r_o = p_o - x_o from Pinocchio's
+    free-flyer pen, J from the hand's fingertip Jacobians; lambda, e_f and z_next are those of
+    the normal part alone (f_T has no B part). With f_t = 0 and m = 0 the reference change is
+    0: Theorem 4's law, which test_theorem_4_identities_48_and_51_on_the_plant checks on the
+    plant. With the squeeze (F2): f_c = f_c(s = 0) + s (1 - G^+ G) [n_1; n_2; n_3] and its
+    tightest contact at the requested margin, on the whole f_c."""
+    hand_plant, _ = plant
+    rng = np.random.default_rng(4)
+    worst = worst_cone = 0.0
+    for state, _, _ in _consistent_states(task, plant, rng, 20):
+        lam = rng.uniform(0.1, 1.0)
+        f_t = 0.3 * lam * rng.standard_normal(3)  # about the friction of a tip at mu = 0.3
+        f_t -= PEN_NORMAL * (PEN_NORMAL @ f_t)
+        m = 1e-3 * rng.standard_normal(3)
+        normal = np.concatenate([lam * PEN_NORMAL, np.zeros(3)])
+        full = normal + np.concatenate([f_t, m])
+        args = dict(q=state.q, q_dot=state.v, u_d=0.02 * rng.standard_normal(5),
+                    u_dot_d=np.zeros(5), u_ddot_d=np.zeros(5), lambda_d=np.array([0.5]),
+                    z=0.05 * rng.standard_normal(1), k_p=np.array([K_P]),
+                    k_v=np.array([K_V]), k_f=np.array([K_F]), dt=np.array([1e-3]),
+                    mu=np.array([MU]), margin=np.array([MARGIN]))
+        fn = module["hand_control"]
+        a = fn(f_meas=normal, s_max=np.array([0.0]), **args)
+        b = fn(f_meas=full, s_max=np.array([0.0]), **args)
+        assert b["grasp_residual"].item() < 1e-12  # a consistent grasp
+        pin.framesForwardKinematics(hand_plant.obj, hand_plant.od, state.y)
+        oMo = hand_plant.od.oMi[1]
+        _, J_oc, _ = hand_plant.points(hand_plant.obj, hand_plant.od, state.y, state.y_dot,
+                                       hand_plant.contacts)
+        G = (J_oc @ np.kron(np.eye(2), oMo.rotation.T)).T
+        r_o = hand_plant.od.oMf[hand_plant.tool].translation - oMo.translation
+        df_ref = np.linalg.pinv(G) @ np.concatenate([f_t, np.cross(r_o, f_t) + m])
+        _, J_h, _ = hand_plant.points(hand_plant.hand, hand_plant.hd, state.q, state.v,
+                                       hand_plant.tips)
+        worst = max(worst, rel_err(b["f_c"] - a["f_c"], df_ref),
+                    rel_err(b["tau_unsaturated"] - a["tau_unsaturated"], J_h.T @ df_ref))
+        for key in ("lambda", "e_f", "z_next"):
+            assert b[key] == pytest.approx(a[key], rel=1e-12, abs=1e-15)
+        squeezed = fn(f_meas=full, s_max=np.array([20.0]), **args)
+        n_all = np.concatenate([oMo.rotation @ n for n in task.grasp.normals])
+        f_sq = n_all - np.linalg.pinv(G) @ (G @ n_all)
+        worst_cone = max(worst_cone, rel_err(squeezed["f_c"],
+                                             b["f_c"] + squeezed["squeeze"].item() * f_sq))
+        margins = hand_plant.friction_margins(state, squeezed["f_c"], MU)
+        assert squeezed["friction_margin"].item() >= 0  # reached within s_max
+        if squeezed["squeeze"].item() > 0:
+            assert abs(margins.min() - MARGIN) <= 1e-9
+        else:
+            assert margins.min() >= MARGIN
+    record_error("hand_pen", "(F1): friction in the object wrench", worst, 20)
+    assert worst < 1e-10 and worst_cone < 1e-10
 
 # --- Theorem 4 with r = 3 and r = 2 (Sec. 5.1: the contact at a smooth point of the object) -----
 
@@ -243,9 +301,12 @@ def test_theorem_4_with_r_3_and_2_on_the_plant(face):
         u_d, u_dot_d, u_ddot_d = (0.02 * rng.standard_normal(r) for _ in range(3))
         lambda_d = np.concatenate([[0.5], 0.005 * rng.standard_normal(5 - r)])
         z = 0.05 * rng.standard_normal(6 - r)
+        # the plant's kind of reading, [n f_s; A^T m_s] (P^T of it in range(B): f_T = 0, (F1))
+        f_meas = np.concatenate([hand_plant.n * rng.uniform(0.0, 1.0),
+                                 hand_plant.A.T @ rng.standard_normal(len(hand_plant.A))])
         out = module["hand_control"](
             q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
-            lambda_d=lambda_d, f_meas=rng.standard_normal(6), z=z, k_p=np.array([K_P]),
+            lambda_d=lambda_d, f_meas=f_meas, z=z, k_p=np.array([K_P]),
             k_v=np.array([K_V]), k_f=np.array([K_F]), dt=np.array([1e-3]), mu=np.array([MU]),
             margin=np.array([MARGIN]), s_max=np.array([20.0]))
         dyn = hand_plant.solve(state, out["tau_unsaturated"], stabilize=False)
