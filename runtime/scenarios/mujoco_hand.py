@@ -16,15 +16,13 @@ The run (``hand``): lambda_d ramped to ``PEN_FORCE`` over RAMP s, the pen held u
 the figure 8 (u_d of ``pen_figure8`` from MOVE; at rest before). Controllers (``CONTROLLERS``):
 
 - ``generated``: ``hand_control`` on generated/hand_pen (001 (24) with the grasp of Sec. 6,
-  the squeeze chosen for the friction ``margin`` at ``FINGER_MU``), f_meas the MuJoCo wrench
-  of the pen tip on the plane at p_o (the manifest's convention), k_p = 100 s^-2, k_v = 20 s^-1,
-  k_f = 5 s^-1 (the demo's);
-- ``generated_friction``: the same law with the tip's measured friction added to the object
-  wrench it inverts (docs/real-contact.md, "The hand pressing the pen", (F1)-(F2)): f_t =
-  (1 - n n^T) f the tangential part of f_meas, w_fr = [f_t; r_o x f_t] its wrench at the
-  centre of mass (r_o = p_o - x_o from the law's own ``grasp`` measurement), f_w = G^+ w_fr
-  and tau + J^T f_w (the generated law unchanged), the law's friction margin raised by
-  sqrt(1 + mu^2) max_i |f_w,i| so that its squeeze keeps ``MARGIN`` with f_w added;
+  the measured wrench's part along the plane in the object's wrench equation and the squeeze
+  chosen for the friction ``margin`` at ``FINGER_MU`` with it, docs/real-contact.md, "The hand
+  pressing the pen", (F1)-(F2)), f_meas the MuJoCo wrench of the pen tip on the plane, LWA at
+  the law's own p_o (X_s of ``grasp``, the manifest's convention: a controller knows no other
+  p_o), k_p = 100 s^-2, k_v = 20 s^-1, k_f = 5 s^-1 (the demo's);
+- ``generated_frictionless``: the same law fed only the normal part n n^T f of the measured
+  force (f_T = 0: Theorem 4's law for a frictionless plane);
 - ``osc``: each fingertip its own operational-space law from Pinocchio (Lambda_i = (J_i M^-1
   J_i^T)^-1): the fingertip's desired point on the desired pen pose, gains ``FINGER_KP``,
   ``FINGER_KV``, the fingertips' common error along the plane normal n left out (the pen's
