@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
@@ -34,7 +35,7 @@ def test_generated_hand_holds_the_pen_and_its_force(frictionless):
     fingers (no fingertip contact lost, the fingertips within 0.2 mm of their contact points:
     the rigid grasp the law assumes, measured 0.06 mm) and on the plane (no tick without a
     contact point), the 20 ms-mean force within 5 mN of 0.5 N (measured 1.1 mN), the tip
-    within 2 mm of u_d's point (1.45 mm) and the pen within 2 degrees of its angles (1.18); no
+    within 2 mm of u_d's point (0.47 mm) and the pen within 2 degrees of its angles (0.33); no
     refusal; the law's own grasp residual below its 1 mm tolerance."""
     f = frictionless["generated"]
     assert f["time"] == pytest.approx(1.5)
@@ -47,9 +48,9 @@ def test_generated_hand_holds_the_pen_and_its_force(frictionless):
 
 def test_generated_force_error_below_the_fingertip_baselines(frictionless):
     """Frictionless, the force error of hand_control is below both per-fingertip baselines'
-    (measured 1.1 against 5.5 and 17 mN over 2 s), which hold the pen too (all three contacts
-    kept, under 0.3 mm of slip); their path errors are smaller (0.5, 0.4 against 1.3 mm):
-    recorded as measured, within 2 mm."""
+    (measured 1.2 against 5.2 and 14 mN over 1.5 s), which hold the pen too (all three
+    contacts kept, under 0.3 mm of slip); their path errors are 0.45 and 0.26 against the
+    law's 0.47 mm: recorded as measured, within 2 mm."""
     f = frictionless
     for base in ("osc", "impedance"):
         assert f[base]["time"] == pytest.approx(1.5)
@@ -66,21 +67,23 @@ def tip_friction(hand_pen):
 
 def test_tip_friction_in_the_law_beats_the_fingertip_baselines(tip_friction):
     """mu = 0.3 at the pen tip: hand_control fed only the normal part of f_meas (Theorem 4's
-    frictionless law) leaves the tip stuck (its mean tangential force 0.032 N, below
+    frictionless law) leaves the tip stuck (its mean tangential force 0.083 N, below
     mu lambda_d = 0.15 N: the law pushes the tip with its 20 g pen's inertia only) and the pen
-    pivots on it (measured 15.6 mm, 11.6 degrees); fed the whole measured wrench, its (F1)
+    pivots on it (measured 14.6 mm, 12.1 degrees); fed the whole measured wrench, its (F1)
     term f_T puts the tip's friction into the object's wrench equation, the squeeze (F2) keeps
     the fingertip cones with it, the tip slides (0.149 N) and the force, path and tilt errors
-    are below both baselines' (measured 4.0 mN, 1.81 mm, 1.42 degrees; OSC 96 mN, 2.51 mm,
-    2.14 degrees; impedance 39 mN, 4.81 mm, 4.29 degrees), the grasp kept (0.09 mm)."""
+    are below both baselines' (measured 4.2 mN, 0.57 mm, 0.41 degrees; OSC 96 mN, 2.51 mm,
+    2.14 degrees; impedance 39 mN, 4.81 mm, 4.29 degrees), the tilt below issue 14's 1 degree,
+    the grasp kept (0.10 mm)."""
     f = tip_friction
     mu_lambda = 0.3 * mh.PEN_FORCE
-    assert f["generated_frictionless"]["friction_mean"] < 0.5 * mu_lambda
+    assert f["generated_frictionless"]["friction_mean"] < 0.75 * mu_lambda
     assert f["generated_frictionless"]["path_error_mean"] > 5e-3
     law = f["generated"]
     assert law["time"] == pytest.approx(1.5) and law["refusals"] == 0
     assert law["fingertip_loss"] == 0 and law["contact_loss"] == 0
     assert law["slip_max"] < 3e-4 and law["friction_mean"] > 0.9 * mu_lambda
+    assert law["orientation_error_max"] < np.radians(1.0)
     for base in ("osc", "impedance"):
         for key in ("force_error_mean", "path_error_mean", "orientation_error_max"):
             assert law[key] < f[base][key], (base, key, law, f[base])

@@ -20,7 +20,8 @@ the figure 8 (u_d of ``pen_figure8`` from MOVE; at rest before). Controllers (``
   chosen for the friction ``margin`` at ``FINGER_MU`` with it, docs/real-contact.md, "The hand
   pressing the pen", (F1)-(F2)), f_meas the MuJoCo wrench of the pen tip on the plane, LWA at
   the law's own p_o (X_s of ``grasp``, the manifest's convention: a controller knows no other
-  p_o), k_p = 100 s^-2, k_v = 20 s^-1, k_f = 5 s^-1 (the demo's);
+  p_o), ``HAND_GAINS``: k_p = 400 s^-2, k_v = 40 s^-1, k_f = 5 s^-1 (critically damped
+  like the Pinocchio demo's 100 s^-2, 20 s^-1; docs/real-contact.md "The gains");
 - ``generated_frictionless``: the same law fed only the normal part n n^T f of the measured
   force (f_T = 0: Theorem 4's law for a frictionless plane);
 - ``osc``: each fingertip its own operational-space law from Pinocchio (Lambda_i = (J_i M^-1
@@ -85,7 +86,7 @@ CONTROLLERS = ("generated", "generated_frictionless", "osc", "impedance")
 TIP_RADIUS, GRIP_RADIUS, PEN_TIP_RADIUS = 0.002, 0.01, 0.001  # m
 FINGER_MU = 0.8  # fingertip friction (hand_scenario's mu, the controller's)
 PEN_FORCE = 0.5  # N: lambda_d (pen_figure8's)
-HAND_GAINS = (100.0, 20.0, 5.0)  # k_p (s^-2), k_v (s^-1), k_f (s^-1): the demo's
+HAND_GAINS = (400.0, 40.0, 5.0)  # k_p (s^-2), k_v (s^-1), k_f (s^-1): docs/real-contact.md
 MARGIN, S_MAX = 0.2, 20.0  # N: hand_scenario's friction margin and largest squeeze
 SQUEEZE = 2.0  # N: the baselines' squeeze along each inward contact normal
 # The baselines' fingertip gains: at the object gains of hand_control (100 s^-2 per fingertip,
