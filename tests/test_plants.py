@@ -10,13 +10,16 @@ the hand test)."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from hybridgen.derive.task import load_task
-from hybridgen.runtime.scenarios.surfaces import HAND_REFERENCE_Q, numeric_surface
+from hybridgen.runtime import load
+from hybridgen.runtime.scenarios.surfaces import HAND_REFERENCE_Q, cole_scenario, numeric_surface
 from hybridgen.runtime.simulation import (
     ContactPlant,
     HandPlant,
@@ -95,6 +98,31 @@ def test_surface_plant_conserves_kinetic_energy_without_gravity():
     assert 3.5 < _order(*drifts) < 4.5  # RK4 (measured 4.04)
     assert np.abs(states[-1].y - u0).max() > 0.1  # it did move along the surface
     assert max(np.linalg.norm(plant.error(x)) for x in states) < 1e-8
+
+
+def test_surface_plant_place_refuses_a_point_it_does_not_reach():
+    """``place`` returns q only on the surface: a sphere point 2 m from the UR5's base (out of
+    its 0.85 m reach) and a one-iteration Newton from a far guess are each a ValueError naming
+    u and the residual, and cole_scenario (which used to start from the unconverged q) refuses
+    theta = 3 rad (a pitch beyond the roll-pitch-yaw range: residual 4.6); the reachable u = 0
+    is placed to < 1e-12."""
+    task = load_task(ROOT / "tasks" / "ur5_sphere.toml")
+    plant = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
+    q_ref = q_reference("ur5_sphere")
+    q0 = plant.place(np.zeros(3), q_ref)
+    assert np.linalg.norm(plant.error(State(q0, np.zeros(6), np.zeros(3)))) < 1e-12
+    far = dataclasses.replace(numeric_surface(task.surface),
+                              phi=lambda u: numeric_surface(task.surface).phi(u) + [2, 0, 0, 0,
+                                                                                    0, 0])
+    with pytest.raises(ValueError, match=r"u = \[0.0, 0.0, 0.0\]: residual \|X\(q\) - phi\(u\)\|"
+                                         r" = [1-9]\.\d+e[+-]\d+ after 50 iterations"):
+        SurfacePlant(task.robot.model, task.robot.frame, far).place(np.zeros(3), q_ref)
+    with pytest.raises(ValueError, match="after 1 iterations"):
+        plant.place(np.array([0.5, 0.5, 0.5]), q_ref, iterations=1)
+    with pytest.raises(ValueError, match="SurfacePlant.place.*residual"):
+        cole_scenario(load(ROOT / "generated" / "ur5_sphere"), task,
+                      lambda t: (np.zeros(3), np.zeros(3), np.zeros(3), np.array([0, 0, 2.0])),
+                      q_ref, np.array([0.0, 3.0, 0.0]), np.zeros(3), duration=0.01)
 
 
 def test_hand_plant_conserves_energy():

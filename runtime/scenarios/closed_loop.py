@@ -341,11 +341,10 @@ def surface_loop(task: Task, module: GeneratedModule, dt: float, duration: float
         return u0, np.zeros(spec.r), np.zeros(spec.r), lambda_d
 
     offset = np.full(spec.r, 0.02)
-    q0 = plant.place(u0 + offset, q_ref)
-    if not (np.all(np.isfinite(q0)) and np.linalg.norm(plant.error(State(q0, np.zeros(robot.nv),
-                                                                          u0 + offset))) < 1e-9):
-        raise NotSimulable(f"task '{task.name}': Newton from the reference configuration does "
-                           f"not reach the surface at u = {np.round(u0 + offset, 3).tolist()}")
+    try:
+        q0 = plant.place(u0 + offset, q_ref)
+    except ValueError as exc:
+        raise NotSimulable(f"task '{task.name}': from the reference configuration: {exc}") from exc
     log = cole_scenario(module, task, hold, q0, offset, np.full(spec.m - spec.r, 0.1), K_P,
                         K_V, K_F, duration, dt)
     return _theorem_summary(task, "cole_control", log, dt, duration,

@@ -166,14 +166,28 @@ class SurfacePlant:
         dyn = self.solve(x, tau)
         return dyn.q_ddot, dyn.u_ddot
 
-    def place(self, u: np.ndarray, q_guess: np.ndarray, iterations: int = 50) -> np.ndarray:
-        """q (nq) with X(q) = phi(u) (Newton on Pinocchio's J_A from ``q_guess``)."""
+    def place(self, u: np.ndarray, q_guess: np.ndarray, iterations: int = 50,
+              tolerance: float = 1e-9) -> np.ndarray:
+        """q (nq) with X(q) = phi(u) (Newton on Pinocchio's J_A from ``q_guess``); ValueError
+        naming u and the residual |X(q) - phi(u)| (m, rad for poses) if Newton ends above
+        ``tolerance`` (u off the reachable surface, or a guess in another basin)."""
         q = np.asarray(q_guess, dtype=float).copy()
         target = self.phi(u)
+        residual = np.inf
         for _ in range(iterations):
             X, J_A, _, _ = self.kinematics(q, np.zeros(self.model.nv))
             e = self.pose_difference(target, X)
-            if np.linalg.norm(e) < 1e-13:
+            residual = float(np.linalg.norm(e))
+            if not np.isfinite(residual) or residual < 1e-13:
                 break
             q = pin.integrate(self.model, q, np.linalg.lstsq(J_A, e, rcond=None)[0])
+        else:
+            X, _, _, _ = self.kinematics(q, np.zeros(self.model.nv))
+            residual = float(np.linalg.norm(self.pose_difference(target, X)))
+        if not residual <= tolerance:
+            raise ValueError(
+                f"SurfacePlant.place: Newton from q_guess does not put the frame on the "
+                f"surface at u = {np.round(np.asarray(u, dtype=float), 6).tolist()}: residual "
+                f"|X(q) - phi(u)| = {residual:.3e} after {iterations} iterations (tolerance "
+                f"{tolerance:g}); the point is out of reach or q_guess is too far from it")
         return q
