@@ -240,6 +240,25 @@ def check_joint_position(model: pin.Model, joint: object, position: np.ndarray, 
                          f"{position[1]:g}) must have unit norm")
 
 
+def _check_neutral_lock(model: pin.Model, name: str, q_neutral: np.ndarray) -> None:
+    """A joint locked without a lock_positions entry is held at Pinocchio's neutral: refuse it
+    (``ModelError`` naming ``lock_positions.<name>``, with the limits' midpoint as a value to
+    give) where that neutral is outside the joint's position limits."""
+    joint = model.joints[model.getJointId(name)]
+    i, n = int(joint.idx_q), int(joint.nq)
+    lower, upper = model.lowerPositionLimit[i:i + n], model.upperPositionLimit[i:i + n]
+    neutral = q_neutral[i:i + n]
+    if np.all((lower - 1e-9 <= neutral) & (neutral <= upper + 1e-9)):
+        return
+    k = int(np.flatnonzero((neutral < lower - 1e-9) | (neutral > upper + 1e-9))[0])
+    middle = ", ".join(f"{(lo + hi) / 2:.4g}" for lo, hi in zip(lower, upper, strict=True))
+    raise ModelError(
+        f"lock_positions.{name}: the joint is locked without a position, and its neutral "
+        f"{neutral[k]:g} is outside the joint limits [{lower[k]:g}, {upper[k]:g}]; give the "
+        f"position it is held at in the task's [robot] table, e.g. "
+        f"lock_positions = {{ {name} = [{middle}] }}")
+
+
 def unique_frame_names(model: pin.Model) -> pin.Model:
     """``model``, or a copy in which every frame name is unique. A URDF may give a link and a
     joint one name (so100's link 'gripper' and the joint 'gripper' that moves its jaw; z1's
@@ -280,8 +299,10 @@ def build_robot(
     """Lock joints, check the frame and the joint types, and wrap ``model`` as a ``Robot``.
 
     ``lock_positions`` maps a locked joint to its configuration (nq_j values); locked joints not
-    listed stay at the model's neutral configuration. A ``payload`` is rigidly attached to the
-    operational frame (added to its parent joint's body inertia).
+    listed stay at the model's neutral configuration, which must lie within their limits (the
+    Jaco's joint 2: neutral 0, limits [0.82, 5.46], is refused naming lock_positions). A
+    ``payload`` is rigidly attached to the operational frame (added to its parent joint's body
+    inertia).
     """
     lock_positions = dict(lock_positions or {})
     for name in list(lock) + list(lock_positions):
@@ -312,6 +333,9 @@ def build_robot(
                 raise ModelError(f"lock_positions.{name}: must be finite, got {value!r}")
             check_joint_position(model, joint, position, f"lock_positions.{name}")
             q_ref[joint.idx_q : joint.idx_q + joint.nq] = position
+        for name in lock:
+            if name not in lock_positions:  # held at the neutral: only if that is in limits
+                _check_neutral_lock(model, name, q_ref)
         model = pin.buildReducedModel(model, [model.getJointId(n) for n in lock], q_ref)
     model = unique_frame_names(model)
     if not model.existFrame(frame):

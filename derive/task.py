@@ -73,7 +73,8 @@ ROBOT_KEYS = {
     "lock": Key("list of joint names", "", "[]", "joints removed from the model"),
     "lock_positions": Key("table {joint = [numbers]}", "rad, m", "neutral",
                           "the nq_j values at which a locked joint is held, within its limits "
-                          "(a continuous joint: a unit (cos, sin))"),
+                          "(a continuous joint: a unit (cos, sin)); required for a locked joint "
+                          "whose neutral (0, or (1, 0)) is outside its limits"),
     "payload": Key("table", "", "none",
                    "a rigid body held by the operational frame: [robot.payload]"),
     "wrist": Key("table", "", "none", "an end effector on a spring and damper at the "

@@ -273,12 +273,19 @@ JACO = '[robot]\nexample_robot_data = "kinova"\nframe = "j2s6s200_end_effector"\
     ('[robot]\nexample_robot_data = "so101"\nframe = "gripper_frame_link"\n'
      'lock = ["wrist_flex"]\nlock_positions = { wrist_flex = [10.0] }\n',
      r"lock_positions.wrist_flex: 10 is outside the joint limits \[-1.65806, 1.65806\]"),
+    # locked without a position: Pinocchio's neutral 0 is below the joint's 0.82 rad limit
+    (JACO + 'lock = ["j2s6s200_joint_2"]\n',
+     r"robot: lock_positions.j2s6s200_joint_2: the joint is locked without a position, and "
+     r"its neutral 0 is outside the joint limits \[0.820305, 5.46288\]; .* "
+     r"lock_positions = \{ j2s6s200_joint_2 = \[3.142\] \}"),
 ])
 def test_positions_that_are_no_configuration_are_refused(tmp_path, robot, message):
-    """A continuous joint's (cos, sin) off the unit circle, a locked joint beyond its limits:
-    both were accepted; the Jaco's first joint locked at (2, 0) baked a rotation scaled by 2
-    into the model (det oMf.R = 16: every generated function silently wrong), a q_reference
-    off the circle is refused by every generated function's unit_pairs check at run time."""
+    """A continuous joint's (cos, sin) off the unit circle, a locked joint beyond its limits
+    (given, or Pinocchio's neutral where lock_positions does not name it): all were accepted;
+    the Jaco's first joint locked at (2, 0) baked a rotation scaled by 2 into the model
+    (det oMf.R = 16: every generated function silently wrong), and the Jaco's joint 2 locked
+    at its neutral 0 left an arm its own limits exclude; a q_reference off the circle is
+    refused by every generated function's unit_pairs check at run time."""
     path = tmp_path / "task.toml"
     path.write_text('name = "x"\n' + robot + '[codegen]\nfunctions = ["dynamics"]\n')
     with pytest.raises(TaskError, match=message):

@@ -684,7 +684,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="an example-robot-data robot by name (instead of --urdf; "
                          "--list-robots names them)")
     cg.add_argument("--frame", help="operational frame (with --urdf)")
-    cg.add_argument("--lock", help="comma-separated joints to lock at neutral (with --urdf)")
+    cg.add_argument("--lock", help="comma-separated joints to lock at neutral (with --urdf; a "
+                    "joint whose neutral is outside its limits needs a task file's "
+                    "lock_positions)")
     cg.add_argument("--name", help="task name, the C prefix (with --urdf)")
     cg.add_argument("--functions", default="dynamics",
                     help="comma-separated functions (with --urdf; default: dynamics; listed "
