@@ -212,3 +212,67 @@ def test_simulate_starts_at_the_tasks_q_reference():
     assert summary.gap["e_r = u_d - u"] < 0.01
     for label, residual in summary.identities.items():
         assert float(np.max(residual)) < 1e-9, label
+
+
+@pytest.mark.parametrize("name", ["ur5_parallel", "panda_parallel"])
+def test_simulate_regulates_paper_002s_pid_to_the_equilibrium(name, tmp_path, capsys):
+    """`hybridgen simulate` on a 002 task (it had no loop: NotSimulable): one parallel_pid
+    call a sample on a compliant plane (1e4 N/m, f_d = 10 N, x_d 2 cm along and 2 cm behind
+    it). epsilon = x_e - x, x_e the equilibrium (44), follows exp(F t) z(0) of the
+    linearisation (57) there within 3 % of epsilon(0) (measured 4.7e-3 UR5, 1.1e-2 Panda: the
+    offset's second order, the hold and the Panda's null-space motion), falls below 1 % of
+    epsilon(0) in 1 s (4.2e-3 both), and the force error |Delta f_n| from 10 N to < 1 N (0.84,
+    0.83: the slow mode of (57) at -2.40 1/s), with every call status 0."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(ROOT / "tasks" / f"{name}.toml"), "--out", str(out),
+                 "--duration", "1.0", "--dt", str(DT),
+                 "--generated", str(ROOT / "generated")]) == 0
+    assert f"{name} parallel_pid" in capsys.readouterr().out
+    summary = json.loads((out / f"{name}_parallel_pid.json").read_text())
+    (gap,) = summary["gap"].values()
+    record_error(name, "simulate parallel_pid: gap to (57)", gap, 1000)
+    assert gap < 0.03
+    (decay,) = summary["decay"].values()
+    assert decay[-1]["t"] == pytest.approx(0.5) and decay[-1]["measured"] < 0.03
+    note = summary["notes"][0]
+    delta_f = float(note.split("|Delta f_n| ")[1].split(" N")[0])
+    assert delta_f < 1.0, note
+    assert "0 refused ticks" in note
+    assert not any("returned" in n for n in summary["notes"])  # status 0 throughout
+
+
+def test_simulate_closes_004s_wrist_tick(tmp_path, capsys):
+    """`hybridgen simulate tasks/panda_wrist_push.toml` (it had no loop for wrist_tick): the
+    push of Fig. 3(b) through the compliant wrist, one wrist_tick call a sample. (14), (15)
+    hold on the plant with the realised f^r to 1e-11 (measured 7.2e-14, 9.5e-16) and the
+    inner loop tracks the law's f^r_cmd within 0.02 N, N m after 0.6 s (4.0e-3), the
+    controlled force f2 + Phi22^-1 a2 within 1e-3 N of u_f (6.1e-5) and the motion channel
+    within 1e-3 (1.8e-4)."""
+    out = tmp_path / "sim"
+    assert main(["simulate", str(ROOT / "tasks" / "panda_wrist_push.toml"), "--out", str(out),
+                 "--duration", "1.0", "--dt", str(DT),
+                 "--generated", str(ROOT / "generated")]) == 0
+    assert "panda_wrist_push wrist_control" in capsys.readouterr().out
+    summary = json.loads((out / "panda_wrist_push_wrist_control.json").read_text())
+    assert len(summary["identities"]) == 2
+    for label, residual in summary["identities"].items():
+        record_error("panda_wrist_push", f"simulate wrist {label[:4]}", residual, 1000)
+        assert residual < 1e-11, label
+    note = summary["notes"][0]
+    inner, force, channel = (float(note.split(key)[1].split()[0].rstrip(";")) for key in
+                             ("|f^r - f^r_cmd| ", "- u_f| ", "|S1^T e| "))
+    assert inner < 0.02 and force < 1e-3 and channel < 1e-3, note
+    assert not any("returned" in n for n in summary["notes"])
+
+
+def test_wrist_push_without_its_fused_tick_is_not_simulable(tmp_path):
+    """A [robot.wrist] task generating wrist_control but not wrist_tick: NotSimulable naming
+    the function (as the rigid push without tick_004)."""
+    from hybridgen.runtime.scenarios.closed_loop import wrist_loop
+
+    text = (ROOT / "tasks" / "panda_wrist_push.toml").read_text().replace(
+        '"wrist_control", "wrist_tick"]', '"wrist_control"]')
+    path = tmp_path / "panda_wrist_push.toml"
+    path.write_text(text)
+    with pytest.raises(NotSimulable, match="wrist_tick"):
+        wrist_loop(load_task(path), {}, DT, DURATION)  # type: ignore[arg-type]

@@ -18,9 +18,16 @@ e(t) = e0 (1 + w t) e^{-w t} (e'' + k_v e' + k_p e = 0 from (e0, 0)):
   pose inside it, on this tick's theta and T_dot_beta; without a payload its force loop runs
   with k_p = k_i = 0, f_c_u = N alpha_d); else the three calls.
 - ``unknown_env_control`` (004): ``push_scenario`` on a light plate; residuals of (14), (15).
+- ``wrist_control`` (004 Fig. 3(b)): ``wrist_push_scenario`` on the same plate, one
+  ``wrist_tick`` call a sample (law (13) and the inner loop); residuals of (14), (15) with the
+  realised f^r, and the inner loop's |f^r - f^r_cmd|.
 - ``cole_control`` (001 Theorem 3): ``cole_scenario`` holding u_d constant; e_r against the
   same decay, e_f against e^{-k_f t} (k_f = 5 s^-1); identities (19), (23).
 - ``hand_control`` (001 Theorem 4): ``hand_scenario`` likewise; identities (48), (51).
+- ``parallel_pid`` (002 Sec. 5): one ``parallel_pid`` call a sample on a compliant plane
+  (k = 1e4 N/m, n = -z, touching at the start), f_d = 10 N along n, x_d 2 cm along the plane
+  and 2 cm behind it (``parallel.set_point``); epsilon = x_e - x against the linearisation
+  (57) at the equilibrium x_e of (44), z(t) = exp(F t) z(0), z = (x_dot, epsilon, w).
 """
 
 from __future__ import annotations
@@ -64,10 +71,12 @@ SCHEMES = {  # control function -> the title of its plot and summary
     "inverse_dynamics": "computed torque with the generated inverse_dynamics",
     "decoupled_control": "000: decoupled motion/force control (21)-(25)",
     "unknown_env_control": "004: control independent of the environment (13)",
+    "wrist_control": "004 Fig. 3(b): law (13) through a compliant wrist and its inner loop",
     "cole_control": "001: constraint-surface control, Theorem 3",
     "hand_control": "001: multifinger hand control, Theorem 4",
     "force_control": "003: force along the dynamic directions, law (20)",
     "motion_control": "003: position along the dynamic directions, law (22)",
+    "parallel_pid": "002: parallel force/position regulation, PID (48)",
 }
 
 
@@ -325,6 +334,81 @@ def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
     return summary
 
 
+def wrist_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
+    """004 Fig. 3(b): the push of ``unknown_env_loop`` (the same light plate, gains and u_f)
+    by an end effector on the task's [robot.wrist], one ``wrist_tick`` call a sample
+    (``wrist_push_scenario``)."""
+    from .wrist import wrist_push_scenario
+
+    contact = task.contact
+    if task.wrist is None or contact is None or contact.normals is None \
+            or len(contact.normals) != 1:
+        raise NotSimulable(f"task '{task.name}': wrist_control's push needs a [robot.wrist] "
+                           "and one face-vertex contact ([contact] vertices, one entry)")
+    if "wrist_tick" not in module:
+        raise NotSimulable(f"task '{task.name}': the wrist push runs 004's fused tick; add "
+                           "\"wrist_tick\" to functions (beside wrist_control)")
+    plate = TranslatingEnvironment(1.0, 2000.0, 60.0, -np.asarray(contact.normals[0]))
+    log = wrist_push_scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V)
+    summary = Summary(task.name, "wrist_control", dt, duration,
+                      {"k_p": K_P, "k_v": K_V, "force_gain": 2.0}, log["t"])
+    summary.identities["(14) |a1 - u_m*| / |.| (realised f^r)"] = log["motion_residual"]
+    summary.identities["(15) |f2 + Phi22^-1 a2 - u_f*| / |.|"] = log["force_residual"]
+    late = log["t"] > 0.6 * duration
+    summary.notes.append(
+        f"after {0.6 * duration:.2f} s: inner loop |f^r - f^r_cmd| "
+        f"{log['inner_force_error'][late].max():.1e} N (N m), |f2 + Phi22^-1 a2 - u_f| "
+        f"{np.abs(log['combined'] - log['u_f'])[late].max():.1e} N, motion channel "
+        f"|S1^T e| {log['motion_channel_error'][late].max():.1e}; |alpha - 15 N| "
+        f"{np.abs(log['alpha'][late] - 15.0).max():.2f} N")
+    return summary
+
+
+PARALLEL_STIFFNESS = 1e4  # N/m, the plane of parallel_loop
+
+
+def parallel_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
+    """002 Sec. 5: ``parallel_pid`` (48) regulating the task point to x_d on a compliant plane
+    touching it at the start (module docstring); epsilon = x_e - x (m) against exp(F t) z(0)
+    of the linearisation (57) at the equilibrium (44) (B there, C = 0: first order in the
+    offset), and the force error and in-plane error at the end."""
+    import scipy.linalg
+
+    from . import parallel as par
+    from . import parallel_laws as laws
+    from .parallel_generated import GeneratedLaw, model_parameters
+
+    robot = task.robot
+    fn = module["parallel_pid"]
+    names = {p.name for p in fn.inputs}
+    k_N = par.K_N if "k_N" in names else 0.0
+    a = par.Arm(task.name, robot, robot, start_configuration(task), k_N)
+    plane = par.plane_at(a, par.NORMALS["vertical"], PARALLEL_STIFFNESS)
+    x_d = par.set_point(plane)
+    gains = par.PID_GAINS
+    fixed: dict[str, object] = {"dt": dt, **gains, "theta_hat": model_parameters(robot, 4)}
+    if "k_N" in names:
+        fixed["k_N"] = k_N
+    reference = laws.constant(x_d)
+    law = GeneratedLaw(fn, fixed, reference, par.F_D * plane.n)
+    r = par.run(a, plane, law, reference, duration, dt)
+    if r.diverged_at is not None:
+        raise NotSimulable(f"task '{task.name}': parallel_pid's run left the plane's range at "
+                           f"t = {r.diverged_at:.3f} s")
+    z = par.pid_state(r, x_d, gains)
+    B = par._task_inertia(a, par.equilibrium_configuration(a, plane))
+    F = par.F_matrix(B, plane.n, plane.stiffness, gains)
+    predicted = np.array([scipy.linalg.expm(F * t) @ z[0] for t in r.t])[:, 3:6]
+    summary = Summary(task.name, "parallel_pid", dt, duration,
+                      {**gains, "k_plane": plane.stiffness}, r.t)
+    summary.record("epsilon = x_e - x [m]", z[:, 3:6], predicted)
+    summary.notes.append(
+        f"linearisation (57) at x_e: slowest eigenvalue {par.hurwitz(F):.2f} 1/s; at "
+        f"{duration:g} s |Delta f_n| {abs(r.delta_f_n[-1]):.2e} N (from {par.F_D:g} N), "
+        f"in-plane |x_d - x| {r.tangent_error()[-1]:.1e} m; {law.refused} refused ticks")
+    return summary
+
+
 def surface_loop(task: Task, module: GeneratedModule, dt: float, duration: float) -> Summary:
     """001 Theorem 3: hold u_d at the surface point nearest the reference configuration, from
     an offset of 0.02 per coordinate and the force integrator at 0.1."""
@@ -451,8 +535,9 @@ def environment_loop(task: Task, module: GeneratedModule, dt: float, duration: f
 
 
 LOOPS = {"inverse_dynamics": computed_torque_loop, "decoupled_control": decoupled_loop,
-         "unknown_env_control": unknown_env_loop, "cole_control": surface_loop,
-         "hand_control": hand_loop,
+         "unknown_env_control": unknown_env_loop, "wrist_control": wrist_loop,
+         "cole_control": surface_loop, "hand_control": hand_loop,
+         "parallel_pid": parallel_loop,
          "force_control": lambda task, module, dt, duration: environment_loop(
              task, module, dt, duration, "force_control"),
          "motion_control": lambda task, module, dt, duration: environment_loop(
