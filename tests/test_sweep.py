@@ -209,3 +209,37 @@ def test_scheduler_address_runs_on_that_cluster(tmp_path, capsys):
             assert len(client.scheduler_info()["workers"]) == 2
     printed = capsys.readouterr().out
     assert "4 runs of 0.3 s" in printed and "on 2 worker(s)" in printed
+
+
+def _edge_push(folder: Path, functions: str) -> Path:
+    """tasks/ur5_edge.toml (two vertices on one plane, r = 2) as a 004 task with ``functions``."""
+    text = (ROOT / "tasks" / "ur5_edge.toml").read_text().replace('name = "ur5_edge"',
+                                                                    'name = "ur5_edge_push"')
+    folder.mkdir(exist_ok=True)
+    path = folder / "ur5_edge_push.toml"
+    path.write_text(text[:text.index("functions")] + f"functions = {functions}\n")
+    return path
+
+
+def test_push_sweeps_an_edge_of_two_vertices(tmp_path):
+    """004's sweep ran only r = 1 (a SweepError for anything but one vertex) while
+    push_scenario drives r vertices: on the UR5's edge (r = 2, u_f one entry per vertex) two
+    plates run to the end, (14) and (15) hold to 1e-8 (measured 1.6e-12) and the contact
+    force error is measured (6.6 and 7.9 N at 0.3 s: the force integral still rising); the
+    same task without tick_004 is refused naming it."""
+    path = _edge_push(tmp_path / "fused",
+                      '["dynamics", "contact", "unknown_env_control", "tick_004"]')
+    gen = tmp_path / "gen"
+    assert main(["codegen", str(path), "--out", str(gen)]) == 0
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(f'task = "{path}"\nfunction = "unknown_env_control"\nsamples = 2\nseed = 3\n'
+                    "duration = 0.3\n[parameters]\n"
+                    "plate_stiffness = { loguniform = [500.0, 50000.0] }\n")
+    result = run_sweep(load_spec(spec), gen, processes=False)
+    for row in result.rows:
+        assert row["outcome"] in ("converged", "not_converged"), row["detail"]
+        assert row["identity_residual"] < 1e-8 and np.isfinite(row["force_error"])
+    bare = _edge_push(tmp_path / "bare", '["dynamics", "contact", "unknown_env_control"]')
+    spec.write_text(spec.read_text().replace(str(path), str(bare)))
+    with pytest.raises(SweepError, match="'ur5_edge_push' does not generate 'tick_004'"):
+        run_sweep(load_spec(spec), gen, processes=False)

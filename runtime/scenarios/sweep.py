@@ -152,7 +152,8 @@ SCENARIOS = {
          "force_error": _FORCE,
          "identity_residual": ("-", None, "max relative residual of (14) a1 = u_m and (15) "
                                "f2 + Phi22^-1 a2 = u_f on the plant, whole run")},
-        "one face-vertex contact ([contact] vertices), like tasks/panda_push.toml"),
+        "r >= 1 face-vertex contacts ([contact] vertices: a tip, an edge, a face) on one "
+        "plate and tick_004 in [codegen] functions, like tasks/panda_push.toml"),
     "decoupled_control": Scenario(
         "000 (Featherstone, Sonck Thiebaut, Khatib) Fig. 1: decoupled rod control (21)-(25) "
         "with the force loop of Fig. 5",
@@ -425,11 +426,19 @@ def check_scenario(task: Task, function: str) -> None:
     if function not in task.functions:
         raise SweepError(f"function: task '{task.name}' does not generate '{function}' "
                          f"(it has: {', '.join(task.functions)})")
-    contact, vertices = task.contact, {"unknown_env_control": 1, "decoupled_control": 2}
-    if function in vertices and (
-            contact is None or contact.normals is None
-            or len(contact.normals) != vertices[function]
-            or (function == "decoupled_control" and task.robot.payload is None)):
+    contact = task.contact
+    if function == "unknown_env_control":  # push_scenario: any r vertices on the plate
+        kind = "no [contact]" if contact is None else f"a '{contact.kind}' [contact]"
+        if contact is None or contact.normals is None:
+            raise SweepError(f"function: unknown_env_control sweeps need "
+                             f"{SCENARIOS[function].needs}; task '{task.name}' has {kind}")
+        if "tick_004" not in task.functions:
+            raise SweepError(f"function: unknown_env_control sweeps run 004's fused tick; task "
+                             f"'{task.name}' does not generate 'tick_004' (add it to "
+                             "[codegen] functions)")
+    if function == "decoupled_control" and (
+            contact is None or contact.normals is None or len(contact.normals) != 2
+            or task.robot.payload is None):
         raise SweepError(f"function: {function} sweeps need {SCENARIOS[function].needs}; task "
                          f"'{task.name}' has not")
 
