@@ -82,8 +82,8 @@ REFUSED = {
     "Phi negative": ({"Phi": -np.eye(2)}, r"input 'Phi' must be symmetric positive semi"),
     "Phi asymmetric": ({"Phi": [[1.0, 0.1], [0.0, 1.0]]}, r"input 'Phi' must be symmetric "
                                                           r"positive semi-definite \(not"),
-    "condition zero": ({"c": [0.0]}, r"condition output condition is not > 0"),
-    "condition negative": ({"c": [-5.0]}, r"condition output condition is not > 0"),
+    "condition zero": ({"c": [0.0]}, r"condition output condition = 0 is not > 0"),
+    "condition negative": ({"c": [-5.0]}, r"condition output condition = -5 is not > 0"),
 }
 
 

@@ -184,6 +184,26 @@ def test_tick_004_refuses_what_its_stages_refuse(push):
         assert set(out) == {"tau_safe"}, what
 
 
+def test_a_failed_condition_is_named_alone(push):
+    """tick_004 has two condition outputs (orthogonality: S1^T T2 = 0, rotation: R_d is one);
+    an R_d that is no rotation is refused naming rotation and its value, not both (the error
+    listed every condition output of the function, so it did not say which failed), on both
+    call paths and in a batch."""
+    _, module = push
+    tick = module["tick_004"]
+    x = _tick_inputs({**_inputs(module, np.random.default_rng(5)), "R_d": 2.0 * np.eye(3)})
+    message = (r"tick_004: a precondition on the inputs does not hold \(the condition output "
+               r"rotation = -?\d[\d.e+-]* is not > 0; see its doc")
+    for call in (tick, tick._call):
+        with pytest.raises(InputError, match=message) as err:
+            call(**x)
+        assert "orthogonality" not in str(err.value)
+    with pytest.raises(InputError, match=r"batch element 1\): status -6 \(INVALID_INPUT\): a "
+                       r"precondition .* condition output rotation = "):
+        tick.batch(**{k: np.stack([np.asarray(v), np.asarray(v)]) if k != "R_d" else
+                      np.stack([np.eye(3), 2.0 * np.eye(3)]) for k, v in x.items()})
+
+
 def test_tick_004_has_fewer_operations_than_the_separate_calls(push):
     """sx_operation_count of tick_004 below contact's and unknown_env_control's together
     (and dynamics', whose oMf the separate tick needed for the pose error)."""

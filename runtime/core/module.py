@@ -203,6 +203,7 @@ class GeneratedFunction:
     def __init__(self, lib: ctypes.CDLL, task: str, name: str, spec: Mapping[str, object],
                  contract: Mapping[str, Any], pairs: tuple[int, ...] = ()):
         self.name = name
+        self._lib = lib  # the raw CasADi kernel, read for a refusal's failing conditions
         self._pairs = pairs  # the index in q of each continuous joint's (cos, sin) pair
         self.task = task
         self.spec = spec
@@ -352,8 +353,9 @@ class GeneratedFunction:
         """InputError naming the first input that fails its declared checks (unit (cos, sin)
         pairs in q, positive, nonnegative, range, symmetric, psd, spd, identity_plus_spd), in
         the C's order, with the reason; else, if the function has ``condition`` outputs, an
-        InputError naming them (a precondition the kernel evaluates did not hold). Entries
-        below the contract's tiny_input are read as 0, as the C reads them."""
+        InputError naming the failing ones with their values (a precondition the kernel
+        evaluates did not hold; ``_failed_conditions``). Entries below the contract's
+        tiny_input are read as 0, as the C reads them."""
         tiny = float(self._tolerances["tiny_input"])
         values = {}
         for port in self.inputs:
@@ -406,9 +408,48 @@ class GeneratedFunction:
                                      f"{self._pivot_threshold!r} of it)")
         conditions = [p.name for p in self.outputs if "condition" in p.checks]
         if conditions:
+            failing = self._failed_conditions(values)
+            named = (f"output {failing[0]} is" if len(failing) == 1
+                     else f"outputs {', '.join(failing)} are") if failing else (
+                f"output {' or '.join(conditions)} is")
             raise InputError(f"{self.task}.{self.name}: a precondition on the inputs does not "
-                             f"hold (the condition output {', '.join(conditions)} is not > 0; "
-                             f"see its doc in the header)")
+                             f"hold (the condition {named} not > 0; see its doc in the "
+                             f"header)")
+
+    def _failed_conditions(self, values: Mapping[str, np.ndarray]) -> list[str]:
+        """``"name = value"`` of each condition output that is not > 0 (NaN included) at the
+        inputs ``values`` (finite, tiny entries already 0), from the raw CasADi kernel the C
+        wrapper calls before it refuses (``<task>_<fn>``: its outputs are zeroed by then);
+        empty where the kernel's ports are not the function's own or it fails."""
+        base = str(self.spec["casadi_function"])
+        lib = self._lib
+        name_in, name_out = getattr(lib, base + "_name_in"), getattr(lib, base + "_name_out")
+        for fn in (name_in, name_out):
+            fn.argtypes, fn.restype = [ctypes.c_longlong], ctypes.c_char_p
+        if ([name_in(i).decode() for i in range(len(self.inputs))] != [p.name for p in self.inputs]
+                or [name_out(i).decode() for i in range(len(self.outputs))]
+                != [p.name for p in self.outputs]):
+            return []
+        sizes = [ctypes.c_longlong() for _ in range(4)]  # arg, res, iw, w
+        getattr(lib, base + "_work")(*[ctypes.byref(v) for v in sizes])
+        n_arg, n_res, n_iw, n_w = (max(int(v.value), 1) for v in sizes)
+        flat_in, flat_out = np.zeros(self._n_in, dtype=DOUBLE), np.zeros(self._n_out, DOUBLE)
+        for port in self.inputs:
+            value = np.asarray(values[port.name], dtype=DOUBLE)
+            flat_in[port.offset : port.offset + port.size] = port.to_flat(
+                value.reshape(port.shape) if len(port.shape) == 2 else value.reshape(-1))
+        arg = (ctypes.c_void_p * max(n_arg, len(self.inputs)))(
+            *[flat_in.ctypes.data + 8 * p.offset for p in self.inputs])
+        res = (ctypes.c_void_p * max(n_res, len(self.outputs)))(
+            *[flat_out.ctypes.data + 8 * p.offset for p in self.outputs])
+        iw, w = np.zeros(n_iw, dtype=np.int64), np.zeros(n_w, dtype=DOUBLE)
+        kernel = getattr(lib, base)
+        kernel.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_int]
+        kernel.restype = ctypes.c_int
+        if kernel(arg, res, iw.ctypes.data, w.ctypes.data, 0):
+            return []
+        return [f"{p.name} = {flat_out[p.offset]:.3g}" for p in self.outputs
+                if "condition" in p.checks and not flat_out[p.offset] > 0]
 
     def _failed_pivot(self, A: np.ndarray, shift: float) -> tuple[int, float, float] | None:
         """(j, d_j, diagonal entry) of the first LDL^T pivot of shift I + A (lower triangle)
