@@ -14,6 +14,7 @@ A task file::
     gripper = "hinge"                # "hinge" (a passive revolute joint) or "rigid"
     axis = [1, 0, 0]                 # hinge axis, flange frame (unit)
     offset = [0, 0, -0.05]           # the hinge's (or rigid grip's) point, flange frame (m)
+    effort_limits = { scara_left_shoulder = 40.0 }   # optional, this arm's URDF joint names
     [object]
     mass = 0.5                       # kg
     inertia = [ixx, iyy, izz, ixy, ixz, iyz]   # kg m^2 about the centre of mass, object axes
@@ -107,6 +108,11 @@ ROBOT_KEYS = {
     "axis": Key("3 numbers", "", "required for a hinge", "hinge axis, flange frame (unit)"),
     "offset": Key("3 numbers", "m", "[0, 0, 0]",
                   "the hinge's point (rigid: the grip point), flange frame"),
+    "effort_limits": Key("table {joint = number > 0}", "N m, N", "the URDF's",
+                         "this arm's joints, by its URDF's names (an arm from the same URDF "
+                         "has its own): overrides the URDF's effort limit (inf: none)"),
+    "damping": Key("number >= 0, or table {joint = number}", "N m s/rad, N s/m", "20/s M_ii",
+                   "D of tau_safe = g(q) - D q_dot on this arm's joints, by its URDF's names"),
 }
 OBJECT_KEYS = {
     "mass": Key("number > 0", "kg", REQUIRED, "the held object's mass"),

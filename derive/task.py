@@ -230,21 +230,23 @@ def _per_joint(value: Any, what: str, robot: Robot, path: Path, positive: bool
     return tuple(result)
 
 
-def _saturation(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, Any]:
+def _saturation(table: dict[str, Any], robot: Robot, path: Path, where: str = "robot"
+                ) -> dict[str, Any]:
     """The [robot] keys of the torque commands: effort_limits, damping, torque_rate_limit,
-    gravity_in_torque."""
+    gravity_in_torque (``where``: the table the errors name, "robots[i]" for a workcell arm)."""
     result: dict[str, Any] = {}
     if "effort_limits" in table:
-        result["effort_limits"] = _per_joint(table["effort_limits"], "robot.effort_limits",
+        result["effort_limits"] = _per_joint(table["effort_limits"], f"{where}.effort_limits",
                                              robot, path, positive=True)
     if "damping" in table:
         value = table["damping"]
         if isinstance(value, dict):
-            result["damping"] = _per_joint(value, "robot.damping", robot, path, positive=False)
+            result["damping"] = _per_joint(value, f"{where}.damping", robot, path,
+                                           positive=False)
         else:
-            number = _number(value, "robot.damping", path)
+            number = _number(value, f"{where}.damping", path)
             if not 0 <= number < float("inf"):
-                raise TaskError(f"{path}: field 'robot.damping' must be >= 0 and finite, "
+                raise TaskError(f"{path}: field '{where}.damping' must be >= 0 and finite, "
                                 f"got {value!r}")
             result["damping"] = number
     if "torque_rate_limit" in table:
@@ -439,6 +441,7 @@ def _workcell_task(data: dict[str, Any], raw: bytes, path: Path) -> Task:
                             "contacts are [object]'s)")
     name = check_name(_get(data, "name", str, "", path), f"{path}: field 'name'")
     spec = parse_workcell(data["robots"], data["object"], path)
+    saturation = _workcell_saturation(data["robots"], spec, path)
     codegen = _get(data, "codegen", dict, "", path) if "codegen" in data else {}
     _check_keys(codegen, {"functions": CODEGEN_KEYS["functions"]}, "codegen.", path)
     functions = _get(codegen, "functions", list, "codegen.", path) if "functions" in codegen \
@@ -450,7 +453,33 @@ def _workcell_task(data: dict[str, Any], raw: bytes, path: Path) -> Task:
         robot_source="workcell:" + ",".join(f"urdf:{a.urdf}" for a in spec.arms),
         functions=_function_names(functions, f"{path}: field 'codegen.functions'"),
         digest=hashlib.sha256(raw).hexdigest(), path=str(path), workcell=spec,
-        **_safety(data, path))
+        **saturation, **_safety(data, path))
+
+
+def _workcell_saturation(entries: list[dict[str, Any]], spec: WorkcellSpec, path: Path
+                         ) -> dict[str, Any]:
+    """Each arm's effort_limits and damping ([[robots]] entries), keyed on that arm's URDF
+    joint names, as the workcell tree's joints (whose names an arm from an earlier arm's URDF
+    has prefixed: ``_distinct``): arm k's joint at velocity index i is the tree's at
+    offsets()[k] + i. A joint no arm's table names keeps the URDF's limit and the default D."""
+    by_index = {j.idx_v: j.name for j in spec.robot.joints}
+    limits: list[tuple[str, float]] = []
+    damping: list[tuple[str, float]] = []
+    for i, (entry, arm, offset) in enumerate(zip(entries, spec.arms, spec.offsets(),
+                                                 strict=True)):
+        own = _saturation(entry, arm.robot, path, f"robots[{i}]")
+        tree = {j.name: by_index[offset + j.idx_v] for j in arm.robot.joints}
+        limits += [(tree[joint], value) for joint, value in own.get("effort_limits", ())]
+        given = own.get("damping")
+        if isinstance(given, float):
+            given = tuple((j.name, given) for j in arm.robot.joints)
+        damping += [(tree[joint], value) for joint, value in given or ()]
+    result: dict[str, Any] = {}
+    if limits:
+        result["effort_limits"] = tuple(limits)
+    if damping:
+        result["damping"] = tuple(damping)
+    return result
 
 
 def task_from_urdf(

@@ -425,6 +425,36 @@ def test_two_arms_from_one_urdf(tmp_path: Path) -> None:
         assert np.allclose(oMf[0], oMf[1], rtol=0, atol=1e-12)
 
 
+def test_per_joint_overrides_apply_per_arm(tmp_path: Path) -> None:
+    """effort_limits and damping in a [[robots]] entry, keyed on that arm's URDF joint names,
+    reach that arm's joints of the workcell tree, also when both arms come from one URDF (the
+    second's joints are prefixed there: a key on the URDF name matched the first arm only, and
+    [[robots]] had no such key at all), the limits workcell_distribute's tau is clipped at. A
+    joint the arm does not have is refused naming robots[i] and the key."""
+    from hybridgen.derive.robot import effort_limits, joint_damping
+    from hybridgen.derive.task import TaskError
+
+    twin = WORKCELL.replace("robots/scara_right.urdf", "robots/scara_left.urdf").replace(
+        'flange = "scara_right_flange"', 'base = { xyz = [0.0, -0.7, 0.0], rpy = [0.0, 0.0, 0.0] }'
+        '\nflange = "scara_left_flange"\neffort_limits = { scara_left_shoulder = 22.0 }'
+        "\ndamping = 3.0").replace(
+        'name = "left"\n', 'name = "left"\neffort_limits = { scara_left_shoulder = 11.0 }\n'
+        "damping = { scara_left_elbow = 2.0 }\n", 1)
+    task, plain = _variant(tmp_path / "twin", twin), _variant(tmp_path / "plain", WORKCELL)
+    limits, urdf = effort_limits(task), effort_limits(plain)
+    left, right = task.workcell.offsets()
+    assert (limits[left], limits[right]) == (11.0, 22.0)
+    assert limits[:left] + limits[left + 1:right] + limits[right + 1:] == (
+        urdf[:left] + urdf[left + 1:right] + urdf[right + 1:])
+    D, D0 = joint_damping(task), joint_damping(plain)
+    assert D[left + 1] == 2.0 and D[right:right + 4] == (3.0,) * 4
+    assert D[left] == D0[left] and D[right + 4] == D0[right + 4]  # the right hinge: default
+    bad = twin.replace("scara_left_shoulder = 22.0", "shoulder = 22.0")
+    with pytest.raises(TaskError, match=r"field 'robots\[1\]\.effort_limits\.shoulder': no "
+                       "actuated joint 'shoulder'"):
+        _variant(tmp_path / "bad", bad)
+
+
 def test_the_workcell_functions_need_a_workcell_task() -> None:
     from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, load_task
