@@ -55,13 +55,17 @@ def plant(task):
 def _consistent_states(task, plant, rng, count, scale=PEN_SCALE):
     """Random object poses on the surface (u within +-scale) and random object twists tangent
     to it; the hand placed on the contact points with q' = J^-1 J_oc v_o (velocity-consistent
-    grasp)."""
+    grasp). A pose the fingers cannot reach (HandPlant.place refuses it: rng 3's second draw,
+    2.0 mm off at the workspace's edge, was used unconverged before) is drawn again."""
     hand_plant, shape = plant
     tool = SurfacePlant(hand_plant.obj, "tool", numeric_surface(task.surface))
-    out = []
-    for _ in range(count):
+    out: list[tuple[State, np.ndarray, np.ndarray]] = []
+    while len(out) < count:
         u = scale * rng.uniform(-1, 1, len(scale))
-        q, qo = hand_plant.place(np.ravel(shape.phi(u)).astype(float), HAND_REFERENCE_Q)
+        try:
+            q, qo = hand_plant.place(np.ravel(shape.phi(u)).astype(float), HAND_REFERENCE_Q)
+        except ValueError:
+            continue
         ud = rng.uniform(-0.3, 0.3, len(scale))
         _, J_A, _, _ = tool.kinematics(qo, np.zeros(6))
         vo = np.linalg.lstsq(J_A, shape.J_r(u) @ ud, rcond=None)[0]

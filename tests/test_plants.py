@@ -125,6 +125,27 @@ def test_surface_plant_place_refuses_a_point_it_does_not_reach():
                       q_ref, np.array([0.0, 3.0, 0.0]), np.zeros(3), duration=0.01)
 
 
+def test_hand_plant_place_refuses_a_grasp_the_fingers_do_not_reach():
+    """``HandPlant.place`` returns q only with every fingertip on its contact point: the pen
+    1 m above its reachable pose (residual 0.82 m: beyond the fingers' reach) and a
+    one-iteration Newton are each a ValueError naming X_s and the residual (before: the
+    unconverged q was returned silently); the reachable pose is placed to < 1e-12 m."""
+    task = load_task(ROOT / "tasks" / "hand_pen.toml")
+    shape = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))
+    plant = HandPlant(task.robot.model, task.grasp, shape.B(np.zeros(5))[:3, 0],
+                      shape.phi(np.zeros(5))[:3])
+    X0 = shape.phi(np.zeros(5))
+    q0, y0 = plant.place(X0, HAND_REFERENCE_Q)
+    tips, _, _ = plant.points(plant.hand, plant.hd, q0, np.zeros(plant.hand.nv), plant.tips)
+    R = pin.rpy.rpyToMatrix(X0[3:])
+    targets = np.concatenate([y0[:3] + R @ c for c in task.grasp.contacts])
+    assert np.abs(tips - targets).max() < 1e-12
+    with pytest.raises(ValueError, match=r"HandPlant.place: .* X_s = \[.*residual [1-9]"):
+        plant.place(X0 + np.r_[0, 0, 1.0, 0, 0, 0], HAND_REFERENCE_Q)
+    with pytest.raises(ValueError, match="after 1 iterations"):
+        plant.place(X0 + np.r_[0.01, 0, 0, 0, 0, 0.2], HAND_REFERENCE_Q, iterations=1)
+
+
 def test_hand_plant_conserves_energy():
     task = load_task(ROOT / "tasks" / "hand_pen.toml")
     shape = SurfacePlant(task.robot.model, task.robot.frame, numeric_surface(task.surface))

@@ -220,7 +220,10 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
     plant = HandPlant(real.robot.model, real.grasp, normal, shape.phi(u_zero)[:3])
     tool = SurfacePlant(plant.obj, "tool", surface)  # the tool frame's X, J_A from Pinocchio
     u0 = trajectory(0.0)[0] + u_offset
-    q0, qo0 = plant.place(shape.phi(u0), HAND_REFERENCE_Q)
+    # u_d(0) first, then the offset start from there: Newton from HAND_REFERENCE_Q straight to
+    # an offset pose can end in another basin (2 mm off for pen_figure8's test offset)
+    q_d0, _ = plant.place(shape.phi(trajectory(0.0)[0]), HAND_REFERENCE_Q)
+    q0, qo0 = plant.place(shape.phi(u0), q_d0)
     state0 = State(q0, np.zeros(real.robot.nv), qo0, np.zeros(6))
     fn = module["hand_control"]
     gauss_newton = "u_guess" in [p.name for p in fn.inputs]

@@ -178,18 +178,32 @@ class HandPlant:
             out.append(mu * fn - np.linalg.norm(f - fn * n))
         return np.array(out)
 
-    def place(self, X_s: np.ndarray, q_guess: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def place(self, X_s: np.ndarray, q_guess: np.ndarray, iterations: int = 100,
+              tolerance: float = 1e-9) -> tuple[np.ndarray, np.ndarray]:
         """Hand and object configurations with the tool frame at X_s = [p; rpy] and every
-        fingertip on its contact point (Newton on Pinocchio's fingertip Jacobians)."""
+        fingertip on its contact point (Newton on Pinocchio's fingertip Jacobians); a
+        ValueError naming X_s and the largest fingertip-to-contact-point distance (m) if
+        Newton ends above ``tolerance`` (a grasp the fingers cannot reach, or a guess in
+        another basin)."""
         R = pin.rpy.rpyToMatrix(X_s[3:])
         com = X_s[:3] - R @ self.grasp.tool
         y = np.concatenate([com, pin.Quaternion(R).coeffs()])
         targets = np.concatenate([com + R @ c for c in self.grasp.contacts])
         q = np.asarray(q_guess, dtype=float).copy()
-        for _ in range(100):
+        residual = np.inf
+        for _ in range(iterations):
             p, J, _ = self.points(self.hand, self.hd, q, np.zeros(self.hand.nv), self.tips)
             e = targets - p
-            if np.abs(e).max() < 1e-14:
+            residual = float(np.abs(e).max())
+            if not np.isfinite(residual) or residual < 1e-14:
                 break
             q = pin.integrate(self.hand, q, np.linalg.lstsq(J, e, rcond=None)[0])
+        else:
+            p, _, _ = self.points(self.hand, self.hd, q, np.zeros(self.hand.nv), self.tips)
+            residual = float(np.abs(targets - p).max())
+        if not residual <= tolerance:
+            raise ValueError(
+                f"HandPlant.place: the fingertips do not reach their contact points at X_s = "
+                f"{np.round(np.asarray(X_s, dtype=float), 6).tolist()}: residual {residual:.3e} m "
+                f"after {iterations} iterations")
         return q, y
