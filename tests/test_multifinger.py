@@ -157,7 +157,7 @@ def _control(module, state, rng):
         q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
         f_meas=f_meas, z=z, k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
         dt=np.array([1e-3]), mu=np.array([MU]), margin=np.array([MARGIN]),
-        s_max=np.array([20.0]))
+        s_max=np.array([20.0]), k_t=np.array([1.0]))
     return out, (u_d, u_dot_d, u_ddot_d, lambda_d)
 
 
@@ -203,7 +203,8 @@ def test_measured_friction_enters_the_object_wrench_equation(task, module, plant
     the normal part alone (f_T has no B part). With f_t = 0 and m = 0 the reference change is
     0: Theorem 4's law, which test_theorem_4_identities_48_and_51_on_the_plant checks on the
     plant. With the squeeze (F2): f_c = f_c(s = 0) + s (1 - G^+ G) [n_1; n_2; n_3] and its
-    tightest contact at the requested margin, on the whole f_c."""
+    tightest contact at the requested margin, on the whole f_c. The input k_t scales the change
+    (k_t = 0: the normal part's f_c exactly, whatever f_T; 0.5: half of G^+ [...])."""
     hand_plant, _ = plant
     rng = np.random.default_rng(4)
     worst = worst_cone = 0.0
@@ -218,7 +219,7 @@ def test_measured_friction_enters_the_object_wrench_equation(task, module, plant
                     u_dot_d=np.zeros(5), u_ddot_d=np.zeros(5), lambda_d=np.array([0.5]),
                     z=0.05 * rng.standard_normal(1), k_p=np.array([K_P]),
                     k_v=np.array([K_V]), k_f=np.array([K_F]), dt=np.array([1e-3]),
-                    mu=np.array([MU]), margin=np.array([MARGIN]))
+                    mu=np.array([MU]), margin=np.array([MARGIN]), k_t=np.array([1.0]))
         fn = module["hand_control"]
         a = fn(f_meas=normal, s_max=np.array([0.0]), **args)
         b = fn(f_meas=full, s_max=np.array([0.0]), **args)
@@ -236,6 +237,9 @@ def test_measured_friction_enters_the_object_wrench_equation(task, module, plant
                     rel_err(b["tau_unsaturated"] - a["tau_unsaturated"], J_h.T @ df_ref))
         for key in ("lambda", "e_f", "z_next"):
             assert b[key] == pytest.approx(a[key], rel=1e-12, abs=1e-15)
+        for k_t in (0.0, 0.5):  # k_t scales (F1): 0 is Theorem 4's (45) whatever f_T
+            scaled = fn(f_meas=full, s_max=np.array([0.0]), **{**args, "k_t": np.array([k_t])})
+            worst = max(worst, rel_err(scaled["f_c"] - a["f_c"], k_t * df_ref))
         squeezed = fn(f_meas=full, s_max=np.array([20.0]), **args)
         n_all = np.concatenate([oMo.rotation @ n for n in task.grasp.normals])
         f_sq = n_all - np.linalg.pinv(G) @ (G @ n_all)
@@ -312,7 +316,7 @@ def test_theorem_4_with_r_3_and_2_on_the_plant(face):
             q=state.q, q_dot=state.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
             lambda_d=lambda_d, f_meas=f_meas, z=z, k_p=np.array([K_P]),
             k_v=np.array([K_V]), k_f=np.array([K_F]), dt=np.array([1e-3]), mu=np.array([MU]),
-            margin=np.array([MARGIN]), s_max=np.array([20.0]))
+            margin=np.array([MARGIN]), s_max=np.array([20.0]), k_t=np.array([1.0]))
         dyn = hand_plant.solve(state, out["tau_unsaturated"], stabilize=False)
         w = u_ddot_d + K_V * (u_dot_d - ud) + K_P * (u_d - u)
         _, J_A, JAdot_vo, P_T = tool.kinematics(state.y, state.y_dot)
@@ -620,7 +624,7 @@ def _hand_args(state, margin: float = MARGIN, s_max: float = 20.0,
                 u_ddot_d=np.zeros(5), lambda_d=np.array([lambda_d]), f_meas=np.zeros(6),
                 z=np.zeros(1), k_p=np.array([K_P]), k_v=np.array([K_V]), k_f=np.array([K_F]),
                 dt=np.array([1e-3]), mu=np.array([MU]), margin=np.array([margin]),
-                s_max=np.array([s_max]))
+                s_max=np.array([s_max]), k_t=np.array([1.0]))
 
 
 @pytest.mark.parametrize(("port", "value"), [("s_max", -1.0), ("margin", -0.5),

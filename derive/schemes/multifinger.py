@@ -18,7 +18,7 @@ Control law (45) generalised to an object with inertia: with w = u_d'' + k_v e_r
 Y'_w = Ubar^-1 (J_r w + J_r' u' - Ubar' Y), q''_w = J^-1 (G^T Y'_w + G'^T Y - J' q'),
 
     tau = M q''_w + N + J^T f_c,
-    f_c = G^+ (M_o Y'_w + b_o + Ubar^T (B (lambda_d + k_f z+) + f_T)) + f_N,
+    f_c = G^+ (M_o Y'_w + b_o + Ubar^T (B (lambda_d + k_f z+) + k_t f_T)) + f_N,
     f_N = s f_sq in null(G),   f_T = P^T f_meas - B lambda   (F1),
 
 which for M_o = 0, b_o = 0 and without the velocity-product terms is (45) with
@@ -35,7 +35,10 @@ contact point off the law's p_o). The surface pushes back on the object with -Ub
 = -U^T f_meas = -Ubar^T (B lambda + f_T) (U^T [f; m] = [f; r_s x f + m], the wrench at the
 centre of mass), of which (39)-(45) model only the B part; adding Ubar^T f_T (the last
 measurement) to the inverted object equation restores it in all six directions (G G^+ = 1).
-f_T = 0 (a frictionless surface: f_meas = P^-T B lambda) leaves Theorem 4's law as it was.
+k_t in [0, 1] (an input) scales it; k_t = 0, or f_T = 0 (a frictionless surface: f_meas =
+P^-T B lambda), leaves Theorem 4's law as it was. Under stiction f_T is a reaction to what the
+law pushes, so at k_t = 1 a tangential sensor bias ramps the push every tick until the tip
+breaks loose (the breakaway a moving path needs); k_t < 1 bounds it at b / (1 - k_t).
 
 The object's pose is measured from the fingertips (rigid grasp): R from the triad of the first
 three contacts, x_o from their centroid, Y = (G G^T)^-1 G J q_dot; ``grasp_residual`` is the
@@ -131,7 +134,7 @@ PORT_F_MEAS = Port("N, N m", "w", "Pᵀ w = B λ + f_T, (36), 001; (F1)", "measu
                    "object's wrench equation", frame="LOCAL_WORLD_ALIGNED at the tool point "
                    "p_o as the fingertips measure it, linear first")
 PORT_TAU = Port("N m|N", "τ", "τ = M q̈_w + N + Jᵀ f_c, (45), 001", "joint torque command")
-PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ (B (λ_d + k_f z⁺) + f_T)) + s f_sq, "
+PORT_F_C = Port("N", "f_c", "f_c = G⁺ (M_o Ẏ_w + b_o + Ūᵀ (B (λ_d + k_f z⁺) + k_t f_T)) + s f_sq, "
                 "(39), (45), 001; (F1)", "commanded fingertip forces on the object (3m)",
                 frame=_FINGERTIPS)
 PORT_PIVOT_RATIO = Port("1", "", "min_k d_k / max_j |A_jj| over the Cholesky pivots d_k = L_kk^2 "
@@ -246,18 +249,22 @@ def _friction_margins(f_c: cs.SX, normals: list[cs.SX], mu: cs.SX) -> list[cs.SX
 
 def build_hand_control(task: Task) -> Derived:
     """hand_control(q, q_dot, [u_guess,] u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v,
-    k_f, dt,
-    mu, margin, s_max) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins,
-    friction_margin, grasp_residual, residual, pivot_ratio): Theorem 4, Eq. (45), for an
-    object with inertia, with the measured wrench's part along the surface f_T in the object's
-    wrench equation (F1) and the squeeze chosen for the whole f_c (F2) (module docstring).
+    k_f, dt, mu, margin, s_max, k_t) -> (tau, u, u_dot, lambda, e_r, e_f, z_next, f_c,
+    squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio): Theorem 4,
+    Eq. (45), for an object with inertia, with the measured wrench's part along the surface
+    f_T in the object's wrench equation (F1) and the squeeze chosen for the whole f_c (F2)
+    (module docstring).
 
     f_meas: the measured wrench the tool applies to the surface (6, N and N m, LWA at the
     law's p_o, X_s[:3] of ``grasp``: its normal part gives lambda, the rest f_T); mu: friction
     coefficient of the fingertips; margin: the smallest mu f_n - |f_t| wanted (N, >= 0); s_max:
-    the largest squeeze allowed (N, >= 0); margins (m): mu f_n - |f_t| of the commanded contact
-    forces; friction_margin = min(margins) - margin (< 0: MARGIN_NOT_REACHED, f_c the law's best
-    at s = s_max); residual = |X_s - phi(u)| (the tool point off the surface: OFF_MODEL).
+    the largest squeeze allowed (N, >= 0); k_t (in [0, 1]): the share of f_T fed into (F1)
+    (0: Theorem 4's (45) as printed, for a frictionless surface; 1: all of it; below 1 the
+    feedback of f_T through the next reading is a leaky integrator, so a sensor's tangential
+    bias b under stiction saturates at b / (1 - k_t) instead of ramping); margins (m):
+    mu f_n - |f_t| of the commanded contact forces; friction_margin = min(margins) - margin
+    (< 0: MARGIN_NOT_REACHED, f_c the law's best at s = s_max); residual = |X_s - phi(u)|
+    (the tool point off the surface: OFF_MODEL).
     """
     spec, grasp = surface_spec(task), _grasp(task)
     robot = task.robot
@@ -272,6 +279,10 @@ def build_hand_control(task: Task) -> Derived:
                                          "admits fingers that pull)", checks=("nonnegative",)))
     s_max = sig.input("s_max", 1, Port("N", "", "0 ≤ s ≤ s_max", "largest internal squeeze "
                                        "allowed, >= 0", checks=("nonnegative",)))
+    k_t = sig.input("k_t", 1, Port("1", "k_t", "(F1), docs/real-contact.md", "share of the "
+                                   "measured wrench's part along the surface f_T compensated "
+                                   "(0: (45) as printed, 1: all)", checks=("range",),
+                                   bounds=(0.0, 1.0)))
     g = _Grasp(task, q, q_dot)
     u, u_dot, phi, p_u = _measured_u(task, g, u_guess)
     _, J_r, J_r_dot_u_dot, B, _ = surface_terms(spec, u, u_dot)
@@ -295,7 +306,7 @@ def build_hand_control(task: Task) -> Derived:
     UB = cs.mtimes(g.U_bar.T, B)
     z_next = integral_hold(task, z, z + dt * e_f,
                            k_f * cs.mtimes(g.J.T, cs.mtimes(g.G.T, g.GGt.solve(UB))))
-    F_o = M_o_Y + b_o + cs.mtimes(UB, lambda_d + k_f * z_next) + cs.mtimes(g.U_bar.T, f_T)
+    F_o = M_o_Y + b_o + cs.mtimes(UB, lambda_d + k_f * z_next) + k_t * cs.mtimes(g.U_bar.T, f_T)
     f_c0 = cs.mtimes(g.G.T, g.GGt.solve(F_o))  # G^+ F_o
     n_all = cs.vertcat(*g.normals)
     f_sq = n_all - cs.mtimes(g.G.T, g.GGt.solve(cs.mtimes(g.G, n_all)))

@@ -312,7 +312,7 @@ int hand_pen_grasp_eval_batch(long n, const hand_pen_grasp_in* in, hand_pen_gras
 /* sizeof of hand_pen_grasp_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t hand_pen_grasp_sizeof(int which);
 
-/* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio) ====
+/* ==== hand_pen_hand_control(q, q_dot, u_d, u_dot_d, u_ddot_d, lambda_d, f_meas, z, k_p, k_v, k_f, dt, mu, margin, s_max, k_t) -> (tau, tau_unsaturated, tau_safe, u, u_dot, lambda, e_r, e_f, z_next, f_c, squeeze, margins, friction_margin, grasp_residual, residual, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.multifinger. Stack: <= 2096 bytes.
  *
  * Inputs:
@@ -354,6 +354,9 @@ size_t hand_pen_grasp_sizeof(int which);
  *   s_max[1] largest internal squeeze allowed, >= 0
  *       unit N; 0 <= s <= s_max
  *       checked: nonnegative
+ *   k_t[1] share of the measured wrench's part along the surface f_T compensated (0: (45) as printed, 1: all)
+ *       unit 1; symbol k_t; (F1), docs/real-contact.md
+ *       checked: range
  * Outputs:
  *   tau[9] joint torque command
  *       unit N m|N; symbol tau; tau = M q_ddot_w + N + J^T f_c, (45), 001
@@ -377,7 +380,7 @@ size_t hand_pen_grasp_sizeof(int which);
  *   z_next[1] integrator state after this tick
  *       unit N s; frame: coordinates on the columns of B; symbol int e_f^+; z^+ = z + Deltat e_f, (20), 001
  *   f_c[9] commanded fingertip forces on the object (3m)
- *       unit N; frame: world axes, 3 rows per fingertip; symbol f_c; f_c = G^+ (M_o Y_dot_w + b_o + U_bar^T (B (lambda_d + k_f z^+) + f_T)) + s f_sq, (39), (45), 001; (F1)
+ *       unit N; frame: world axes, 3 rows per fingertip; symbol f_c; f_c = G^+ (M_o Y_dot_w + b_o + U_bar^T (B (lambda_d + k_f z^+) + k_t f_T)) + s f_sq, (39), (45), 001; (F1)
  *   squeeze[1] internal force magnitude, f_N = s f_sq
  *       unit N; symbol s; f_N = s f_sq, (45), 001
  *   margins[3] mu f_n - |f_t| per contact for f_c (>= 0: inside the friction cone)
@@ -410,6 +413,7 @@ size_t hand_pen_grasp_sizeof(int which);
 #define HAND_PEN_HAND_CONTROL_IN_MU_LEN 1
 #define HAND_PEN_HAND_CONTROL_IN_MARGIN_LEN 1
 #define HAND_PEN_HAND_CONTROL_IN_S_MAX_LEN 1
+#define HAND_PEN_HAND_CONTROL_IN_K_T_LEN 1
 #define HAND_PEN_HAND_CONTROL_OUT_TAU_LEN 9
 #define HAND_PEN_HAND_CONTROL_OUT_TAU_UNSATURATED_LEN 9
 #define HAND_PEN_HAND_CONTROL_OUT_TAU_SAFE_LEN 9
@@ -442,6 +446,7 @@ typedef struct {
   casadi_real mu[HAND_PEN_HAND_CONTROL_IN_MU_LEN];
   casadi_real margin[HAND_PEN_HAND_CONTROL_IN_MARGIN_LEN];
   casadi_real s_max[HAND_PEN_HAND_CONTROL_IN_S_MAX_LEN];
+  casadi_real k_t[HAND_PEN_HAND_CONTROL_IN_K_T_LEN];
 } hand_pen_hand_control_in;
 typedef struct {
   casadi_real tau[HAND_PEN_HAND_CONTROL_OUT_TAU_LEN];
@@ -463,10 +468,10 @@ typedef struct {
 } hand_pen_hand_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   hand_pen_hand_control_in flushed;  /* the inputs with |x| < HAND_PEN_TINY_INPUT read as 0, when any is */
-  const casadi_real* arg[15];
+  const casadi_real* arg[16];
   casadi_real* res[16];
   casadi_int iw[1];
-  casadi_real w[256];
+  casadi_real w[257];
 } hand_pen_hand_control_workspace;
 /* Evaluate once; returns a HAND_PEN_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

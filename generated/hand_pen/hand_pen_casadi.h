@@ -79,7 +79,7 @@ const casadi_int* hand_pen_hand_control_sparsity_in(casadi_int i);
 const casadi_int* hand_pen_hand_control_sparsity_out(casadi_int i);
 int hand_pen_hand_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int hand_pen_hand_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
-#define hand_pen_hand_control_SZ_ARG 15
+#define hand_pen_hand_control_SZ_ARG 16
 #define hand_pen_hand_control_SZ_RES 16
 #define hand_pen_hand_control_SZ_IW 0
 #define hand_pen_hand_control_SZ_W 0

@@ -256,7 +256,7 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                     lambda_d=lambda_d, f_meas=wrench, z=z, k_p=np.array([k_p]),
                     k_v=np.array([k_v]), k_f=np.array([k_f]), dt=np.array([DT]),
                     mu=np.array([FINGER_MU]), margin=np.array([MARGIN]),
-                    s_max=np.array([S_MAX]))
+                    s_max=np.array([S_MAX]), k_t=np.array([1.0]))
                 z, tau = out["z_next"], out["tau"]
                 residual = float(out["grasp_residual"][0])
                 law_moment = float(np.linalg.norm((g["G"] @ out["f_c"])[3:]))

@@ -242,7 +242,8 @@ def hand_scenario(module: GeneratedModule, task: Task, trajectory: Trajectory,
                  lambda_d=lambda_d,
                  f_meas=f_meas, z=z, k_p=np.array([k_p]), k_v=np.array([k_v]),
                  k_f=np.array([k_f]), dt=np.array([dt]), mu=np.array([mu]),
-                 margin=np.array([margin]), s_max=np.array([s_max]))
+                 margin=np.array([margin]), s_max=np.array([s_max]),
+                 k_t=np.array([1.0]))  # the plant's reading has no f_T: k_t has no effect
         z, last_u[0] = out["z_next"], out["u"]
         dyn = plant.solve(x, out["tau"], stabilize=False)
         last["f_s"] = dyn.f_s
