@@ -316,7 +316,11 @@ class CodegenContext:
                     "c_name": safe.name(),
                     "output": next(p["name"] for p in outputs if p["safe"]),
                     "q": next(p for p in inputs if p["name"] == "q"),
-                    "q_dot": next(p for p in inputs if p["name"] == "q_dot")},
+                    "q_dot": next(p for p in inputs if p["name"] == "q_dot"),
+                    # the rate limit of the torque command: tau_safe is clipped to it too
+                    "rate_limit": next((p["rate_limit"] for p in outputs if p["rate_limit"]),
+                                       None),
+                    "dt": next((p for p in inputs if p["name"] == "dt"), None)},
                 # one workspace serves both kernels
                 "sz_arg": max(int(k.sz_arg()) for k in kernels),
                 "sz_res": max(int(k.sz_res()) for k in kernels),

@@ -175,6 +175,41 @@ def test_rate_limit_bounds_the_step_from_tau_prev(limited):
             fn(**{**values, "dt": np.array([dt])})
 
 
+def test_a_refusal_rate_limits_tau_safe(limited):
+    """With torque_rate_limit r the safe torque a refusal hands over respects the rate limit
+    too: tau_safe within tau_prev +- r dt, then the effort limits. Near the wrist singularity
+    (q5 = 2e-3 rad, ratio 7.6e-7, law 37 N m within the effort limits: NEAR_SINGULAR at dt =
+    0.1 s) a fast change (tau_prev 5 N m off the law, dt = 1 ms) is rate-clipped, hence
+    refused; the former C then handed over g(q) - D q_dot unclipped, a 39 N m step in one
+    tick. A refusal without a valid tau_prev (NaN) keeps the effort clip only."""
+    task, module = limited
+    fn = module["decoupled_control"]
+    limits = np.array(effort_limits(task))
+    q = np.array([0.3, -1.0, 1.2, 0.4, 2e-3, 0.7])
+    values = _edge_inputs(q, np.zeros(6), 2, tau_prev=np.zeros(6), dt=np.array([0.1]),
+                          A=0.1 * np.eye(6), B=0.1 * np.eye(6))
+    law = fn(**values)["tau_unsaturated"]
+    assert fn.last_status == CODE["NEAR_SINGULAR"] and (np.abs(law) <= limits).all()
+    tau_prev = law + 5.0
+    with pytest.raises(StatusError) as err:
+        fn(**{**values, "tau_prev": tau_prev, "dt": np.array([1e-3])})
+    assert err.value.status == CODE["SINGULAR"]
+    gravity = np.clip(_gravity(task.robot, q), -limits, limits)
+    assert np.abs(gravity - tau_prev).max() > 30.0  # what the former C handed over
+    expected = np.clip(np.clip(gravity, tau_prev - RATE * 1e-3, tau_prev + RATE * 1e-3),
+                       -limits, limits)
+    assert np.allclose(err.value.kept["tau_safe"], expected, rtol=0, atol=1e-12)
+    # an accepted call's tau_safe is the same clip (the one a caller would switch to)
+    accepted = fn(**{**values, "tau_prev": law, "dt": np.array([1e-3])})
+    assert np.allclose(accepted["tau_safe"], np.clip(np.clip(
+        gravity, law - RATE * 1e-3, law + RATE * 1e-3), -limits, limits), rtol=0, atol=1e-12)
+    bad = tau_prev.copy()
+    bad[0] = np.nan
+    with pytest.raises(InputError) as err:
+        fn(**{**values, "tau_prev": bad})
+    assert np.allclose(err.value.kept["tau_safe"], gravity, rtol=1e-12, atol=1e-10)
+
+
 def test_inverse_dynamics_is_not_saturated():
     """inverse_dynamics' tau is a model quantity (M q_ddot + h), not a command: no saturate
     check, no tau_safe."""
@@ -202,6 +237,13 @@ def test_tau_safe_is_gravity_minus_damping(limited):
         except StatusError as err:
             safe = err.kept["tau_safe"]
         expected = np.clip(_gravity(task.robot, q) - DAMPING * q_dot, -limits, limits)
+        assert np.allclose(safe, np.clip(expected, -RATE * 1e-3, RATE * 1e-3), rtol=1e-12,
+                           atol=1e-10)  # the rate window around tau_prev = 0
+        values["tau_prev"] = expected  # centred on the safe torque: the window does not act
+        try:
+            safe = fn(**values)["tau_safe"]
+        except StatusError as err:
+            safe = err.kept["tau_safe"]
         assert np.allclose(safe, expected, rtol=1e-12, atol=1e-10)
     base = load_task(ROOT / "tasks" / "ur5_edge.toml")
     M = pin.crba(base.robot.model, base.robot.model.createData(), pin.neutral(base.robot.model))
@@ -210,13 +252,14 @@ def test_tau_safe_is_gravity_minus_damping(limited):
 
 
 def test_a_refusal_keeps_tau_safe_where_q_and_q_dot_are_valid(limited):
-    """A NaN in N, an asymmetric A: refused, every output zero but tau_safe = g(q) - D q_dot;
-    a NaN in q or q_dot: tau_safe zero too (no valid state to compensate)."""
+    """A NaN in N, an asymmetric A: refused, every output zero but tau_safe = g(q) - D q_dot
+    (tau_prev there: the rate window does not act); a NaN in q or q_dot: tau_safe zero (no
+    valid state to compensate), moved towards tau_prev by at most r dt."""
     task, module = limited
     fn = module["decoupled_control"]
     q, q_dot = np.array([0.3, -1.0, 1.2, 0.4, 0.9, 0.7]), np.full(6, 0.1)
-    values = _edge_inputs(q, q_dot, 2, tau_prev=np.zeros(6), dt=np.array([1e-3]))
     expected = np.clip(_gravity(task.robot, q) - DAMPING * q_dot, -40.0, 150.0)
+    values = _edge_inputs(q, q_dot, 2, tau_prev=expected, dt=np.array([1e-3]))
     bad_n = values["N"].copy()
     bad_n[0, 0] = np.nan
     asymmetric = np.eye(6)
@@ -234,7 +277,9 @@ def test_a_refusal_keeps_tau_safe_where_q_and_q_dot_are_valid(limited):
         bad[2] = np.nan
         with pytest.raises(InputError) as err:
             fn(**{**values, name: bad})
-        assert not err.value.kept["tau_safe"].any()
+        assert np.allclose(err.value.kept["tau_safe"],  # zero, moved by r dt from tau_prev
+                           np.clip(0, expected - RATE * 1e-3, expected + RATE * 1e-3),
+                           rtol=0, atol=1e-12)
 
 
 def test_functions_without_a_torque_command_keep_nothing():
