@@ -619,6 +619,32 @@ def test_gauss_newton_residual_is_the_distance_to_the_surface(tasks, tmp_path):
         assert expected > 0.02 and fn.last_status == 4
 
 
+def test_gauss_newton_guess_near_pi_off_is_refused(tasks, tmp_path):
+    """The Gauss-Newton solve wraps the angle rows of X - phi(u) to (-pi, pi], so a yaw guess
+    pi + 0.05 off the measured one converged to yaw + 2 pi (accepted: e_r of the laws then
+    holds the 2 pi that their own wrap removes, but u, u' and the residual are those of another
+    turn) and pi - 0.05 off to the yaw. Now a step within ROTATION_ERROR_MARGIN of pi is
+    SINGULAR (as 003's fit), both sides; pi - 0.2 off is accepted and converges to the yaw."""
+    task = tasks["ur5_figure8"]
+    table = dict(task.surface.source, inverse="gauss_newton")
+    gn_task = dataclasses.replace(task, name="ur5_figure8_gn_pi", surface=parse_surface(table),
+                                  functions=("surface_coordinates",))
+    fn = load(generate(gn_task, tmp_path / gn_task.name))["surface_coordinates"]
+    q = UR5_PLANE_Q
+    yaw = fn(q=q, q_dot=np.zeros(6), u_guess=PLANE_U)["u"][4]
+    for offset, accepted in ((np.pi - 0.2, True), (np.pi - 0.05, False),
+                             (np.pi + 0.05, False), (-np.pi - 0.05, False)):
+        guess = PLANE_U.copy()
+        guess[4] = yaw + offset
+        if accepted:
+            assert fn(q=q, q_dot=np.zeros(6), u_guess=guess)["u"][4] == pytest.approx(
+                yaw, abs=1e-9)
+            continue
+        with pytest.raises(StatusError) as err:
+            fn(q=q, q_dot=np.zeros(6), u_guess=guess)
+        assert err.value.status == -5, offset
+
+
 # --- Theorem 1 with a general tau_n; Example 1's printed tau ----------------------------------
 
 

@@ -194,33 +194,42 @@ def pose_difference(spec: SurfaceSpec, X: cs.SX, phi: cs.SX) -> cs.SX:
     return wrap_angles(X - phi, tuple(i in spec.angle_rows for i in range(spec.m)))
 
 
-def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None) -> cs.SX:
-    """u with phi(u) = X: the closed-form inverse, or GAUSS_NEWTON_ITERATIONS steps
-    u <- u + (J_r^T J_r)^-1 J_r^T (X - phi(u)) from ``u_guess``."""
+def solve_coordinates(spec: SurfaceSpec, X: cs.SX, u_guess: cs.SX | None
+                      ) -> tuple[cs.SX, cs.SX]:
+    """(u with phi(u) = X, its margin term): the closed-form inverse (margin 1), or
+    GAUSS_NEWTON_ITERATIONS steps u <- u + (J_r^T J_r)^-1 J_r^T (X - phi(u)) from ``u_guess``,
+    the margin 0 where an angle row of a step's wrapped X - phi(u) is within
+    ROTATION_ERROR_MARGIN of pi (``wrap_margin``, as 003's fit: there the wrap picks the turn,
+    and a guess pi + 0.05 off converged to the angle + 2 pi, accepted; a pivot term)."""
     if spec.inverse is not None:
-        return cs.vertcat(*[to_casadi(e, spec.X, X) for e in spec.inverse])
+        return cs.vertcat(*[to_casadi(e, spec.X, X) for e in spec.inverse]), cs.SX(1)
     if u_guess is None:
         raise ValueError("the surface has no closed-form inverse: the Gauss-Newton solve of "
                          "phi(u) = X needs the input u_guess")
-    u = u_guess
+    u, margins = u_guess, []
+    angles = tuple(i in spec.angle_rows for i in range(spec.m))
     f = cs.Function("phi_Jr", [u_guess],
                     [matrix_to_casadi(spec.phi, spec.u, u_guess),
                      matrix_to_casadi(spec.J_r, spec.u, u_guess)])
     for _ in range(GAUSS_NEWTON_ITERATIONS):
         phi, J_r = f(u)
-        u = u + Cholesky(cs.mtimes(J_r.T, J_r)).solve(
-            cs.mtimes(J_r.T, pose_difference(spec, X, phi)))
-    return u
+        delta = pose_difference(spec, X, phi)
+        if any(angles):
+            margins.append(wrap_margin(delta, angles))
+        u = u + Cholesky(cs.mtimes(J_r.T, J_r)).solve(cs.mtimes(J_r.T, delta))
+    return u, min_ratio(*margins) if margins else cs.SX(1)
 
 
 def measure_coordinates(spec: SurfaceSpec, X: cs.SX, X_dot: cs.SX, u_guess: cs.SX | None
                         ) -> tuple[cs.SX, cs.SX, cs.SX, cs.SX]:
     """(u, u', phi(u), pivot ratio) from a measured pose X and its rate X' (= J q' for an arm):
-    u from ``solve_coordinates``, u' = (J_r^T J_r)^-1 J_r^T X' (exact on the surface)."""
-    u = solve_coordinates(spec, X, u_guess)
+    u from ``solve_coordinates``, u' = (J_r^T J_r)^-1 J_r^T X' (exact on the surface); the
+    pivot ratio with the Gauss-Newton solve's angle margin."""
+    u, margin = solve_coordinates(spec, X, u_guess)
     phi, J_r, _, _, _ = surface_terms(spec, u, cs.SX.zeros(spec.r))
     K = Cholesky(cs.mtimes(J_r.T, J_r))
-    return u, K.solve(cs.mtimes(J_r.T, X_dot)), phi, K.pivot_ratio
+    pivot = K.pivot_ratio if margin.is_one() else min_ratio(K.pivot_ratio, margin)
+    return u, K.solve(cs.mtimes(J_r.T, X_dot)), phi, pivot
 
 
 def surface_residual(spec: SurfaceSpec, X: cs.SX, phi: cs.SX) -> cs.SX:
