@@ -458,6 +458,14 @@ def singular_q(task: str, fn_name: str) -> tuple[float, ...]:
     return found
 
 
+def _singular(ratio: float, threshold: float, fn_name: str) -> bool:
+    """Whether ``ratio`` is a singular factorisation's: below ``threshold`` and not exactly 0,
+    the value of a guard's step (a wrapped angle's margin, the Euler guard) that a smooth
+    singularity does not reach exactly; for the EULER_POSE kinds the Euler guard's 0 is the
+    singularity sought (their pivot is the guard alone)."""
+    return ratio < threshold and (ratio != 0.0 or fn_name in EULER_POSE)
+
+
 @cache
 def _singular_search(task: str, fn_name: str) -> tuple[float, ...] | str:
     """``singular_q``'s configuration, or why none was found: q = 0, one of KNOWN_SINGULAR_Q
@@ -484,7 +492,8 @@ def _singular_search(task: str, fn_name: str) -> tuple[float, ...] | str:
         np.array(q) for q in FOUND_SINGULAR_Q.get(task, [])]
     for seed in seeds:
         theta = _angles(task, seed) if q_valid(task, seed) else np.full(len(bounds), np.nan)
-        if ((lower <= theta) & (theta <= upper)).all() and ratio(seed) < threshold:
+        if ((lower <= theta) & (theta <= upper)).all() and _singular(ratio(seed), threshold,
+                                                                      fn_name):
             return tuple(seed)
 
     def pitch(theta: np.ndarray) -> float:
@@ -525,7 +534,7 @@ def _singular_search(task: str, fn_name: str) -> tuple[float, ...] | str:
             found = descend(smooth, found)
         q = _configuration(task, found)
         best = min(best, ratio(q))
-        if ratio(q) < threshold:
+        if _singular(ratio(q), threshold, fn_name):
             FOUND_SINGULAR_Q.setdefault(task, []).append(tuple(q))
             return tuple(q)
     return (f"{task}.{fn_name}: no singular configuration found (smallest pivot ratio "
@@ -645,6 +654,10 @@ def test_singular_factorisation_is_refused(task, fn_name):
     assert fn_name in PIVOT_RECIPES or fn_name in SINGULAR_BY_CONFIGURATION, (
         f"{task}.{fn_name} has a pivot output and no recipe")
     samples = [pivot_recipe(task, fn_name)(values) for values in valid_inputs(fn)]
+    if fn_name in SINGULAR_BY_CONFIGURATION:  # a singular factorisation, not a guard's step
+        assert _singular(float(_kernel(task, fn_name)(**samples[0])["pivot_ratio"]),
+                         MANIFESTS[task]["contract"]["tolerances"]["singular_threshold"],
+                         fn_name)
     status, out = c_batch(task, fn, samples)
     assert_refused(status, out, "SINGULAR", fn, samples)
     with pytest.raises(StatusError) as err:

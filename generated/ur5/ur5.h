@@ -74,7 +74,7 @@
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
  *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
  *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR). A task with no finite effort limit (none in the URDF, none given, no rate limit) never clips: never SATURATED, no near-singular refusal (any law between the two thresholds returns NEAR_SINGULAR) and no anti-windup (force integrals and adaptive estimates are held only against finite limits)
  */
 
 #include <stddef.h>

@@ -225,7 +225,10 @@ CHECKS: tuple[Check, ...] = (
           "rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, "
           "the outputs kept (degraded), unless the pivot ratio is below "
           f"{NEAR_SINGULAR_THRESHOLD!r}: a near-singular law beyond the limits is refused "
-          "(SINGULAR)"),
+          "(SINGULAR). A task with no finite effort limit (none in the URDF, none given, no "
+          "rate limit) never clips: never SATURATED, no near-singular refusal (any law between "
+          "the two thresholds returns NEAR_SINGULAR) and no anti-windup (force integrals and "
+          "adaptive estimates are held only against finite limits)"),
 )
 CHECK_BY_NAME = {c.name: c for c in CHECKS}
 PORT_CHECKS = {"input": ("symmetric", "positive", "nonnegative", "range", "psd", "spd",
