@@ -690,13 +690,35 @@ def integral_hold(task: Task, z: cs.SX, z_plus: cs.SX, torque_per_z: cs.SX) -> c
     finite = np.flatnonzero(np.isfinite(limits)).tolist()
     if not finite:
         return z_plus
+    return _held(z, z_plus, lambda i: cs.mmax(cs.fabs(torque_per_z[finite, i] * z_plus[i])
+                                              - sx(limits[finite])) > 0)
+
+
+def _held(z: cs.SX, z_plus: cs.SX, beyond: Callable[[int], cs.SX]) -> cs.SX:
+    """Entry i: z_i (0 where the step crosses zero) where ``beyond(i)`` and the step grows
+    |z_i|, else z_plus_i (a select)."""
     rows = []
     for i in range(z.numel()):
-        excess = cs.fabs(torque_per_z[finite, i] * z_plus[i]) - sx(limits[finite])
+        outside = beyond(i)
         grows = cs.fabs(z_plus[i]) > cs.fabs(z[i])
         held = cs.if_else(z[i] * z_plus[i] < 0, 0, z[i])
-        rows.append(cs.if_else(cs.logic_and(cs.mmax(excess) > 0, grows), held, z_plus[i]))
+        rows.append(cs.if_else(cs.logic_and(outside, grows), held, z_plus[i]))
     return cs.vertcat(*rows)
+
+
+def saturation_hold(task: Task, tau: cs.SX, z: cs.SX, z_plus: cs.SX) -> cs.SX:
+    """z_next of a force integrator whose torque map is not formed (002's passivity laws:
+    lambda_2 int(Delta f) enters the reference velocity r (42), then C r, B r' and k_D e):
+    conditional integration on the law's torque ``tau`` (gravity included) itself. On a tick
+    where tau exceeds a finite effort limit L_j (the wrapper clips it: the integral does not
+    act), entry i keeps z_i, or 0 where the step crosses zero, if the step grows |z_i|; else,
+    and within the limits, z_next = z_plus exactly. No finite limit: z_plus (no bound)."""
+    limits = np.array(effort_limits(task))
+    finite = np.flatnonzero(np.isfinite(limits)).tolist()
+    if not finite:
+        return z_plus
+    beyond = cs.mmax(cs.fabs(tau[finite]) - sx(limits[finite])) > 0
+    return _held(z, z_plus, lambda i: beyond)
 
 
 def build_dynamics(robot: Robot) -> Derived:

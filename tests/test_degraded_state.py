@@ -257,13 +257,18 @@ def test_a_pose_error_near_pi_is_refused_in_the_003_fit():
 
 
 # (task, function, entries of z that integrate the force error, the error output): the laws
-# whose integral enters the torque through a known map (derive.robot.integral_hold).
+# whose integral enters the torque through a known map (derive.robot.integral_hold), and 002's
+# passivity laws, whose integral enters r (42) and is held on a clipped tick
+# (derive.robot.saturation_hold; it wound freely before 2026-12-15, the test failed there).
 HELD_INTEGRALS = [("ur5_figure8", "cole_control", slice(None), "e_f"),
                   ("hand_pen", "hand_control", slice(None), "e_f"),
                   ("ur5_parallel", "parallel_pid", slice(0, 3), "delta_f"),
                   ("panda_parallel", "parallel_pid_adaptive_gravity", slice(0, 3), "delta_f"),
                   ("ur5_parallel", "parallel_output_feedback", slice(0, 3), "delta_f"),
-                  ("panda_parallel", "parallel_inverse_dynamics", slice(None), "delta_f")]
+                  ("panda_parallel", "parallel_inverse_dynamics", slice(None), "delta_f"),
+                  ("ur5_parallel", "parallel_passivity", slice(None), "delta_f"),
+                  ("panda_parallel", "parallel_passivity", slice(None), "delta_f"),
+                  ("ur5_parallel", "parallel_passivity_adaptive", slice(0, 3), "delta_f")]
 
 
 @pytest.mark.parametrize(("task", "fn_name", "entries", "error"), HELD_INTEGRALS)

@@ -64,6 +64,7 @@ from ..robot import (
     SymbolicRobot,
     adaptation_gate,
     integral_hold,
+    saturation_hold,
     torque_command,
 )
 from ..task_space import DERIVATIONS as TASK_SPACE_DERIVATIONS
@@ -258,15 +259,18 @@ def _passivity_outputs(sig: Signature, c: _Common, u: cs.SX, ref: _Reference,
 def build_parallel_passivity(task: Task) -> Derived:
     """parallel_passivity(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1,
     lambda_2[, k_N]) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f,
-    z_next, pivot_ratio): (28) with (42)–(43), module docstring."""
+    z_next, pivot_ratio): (28) with (42)–(43), module docstring; z_next holds ∫Δf on a tick
+    whose torque exceeds an effort limit (``saturation_hold``, anti-windup)."""
     sig = Signature("parallel_passivity")
     c = _common(sig, task, TASK_SIZE)
     ref = _passivity_reference(sig, c)
     ts = c.ts
     u = (cs.mtimes(ts.B, ref.r_dot) + cs.mtimes(ts.C, ref.r) + ts.mu_N + ts.g
          - ref.k_D * ref.e + c.f)
-    _torque(sig, task, c, u)
-    _passivity_outputs(sig, c, u, ref, c.z + c.dt * c.delta_f, ts.pivot_ratio)
+    tau = _torque(sig, task, c, u)
+    # anti-windup: int(Delta f) held on a clipped tick (docs/safety.md)
+    _passivity_outputs(sig, c, u, ref, saturation_hold(task, tau, c.z, c.z + c.dt * c.delta_f),
+                       ts.pivot_ratio)
     return sig.function()
 
 
@@ -275,7 +279,8 @@ def build_parallel_passivity_adaptive(task: Task) -> Derived:
     lambda_1, lambda_2, Gamma) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x,
     delta_f, z_next, pi_hat_dot, pivot_ratio): (29) with (41)–(43), m = n; z = (∫Δf, π̂).
     pi_hat_dot is the law's rate; z_next holds π̂ on a tick whose pivot ratio is below
-    NEAR_SINGULAR_THRESHOLD or whose torque exceeds an effort limit (``adaptation_gate``)."""
+    NEAR_SINGULAR_THRESHOLD or whose torque exceeds an effort limit (``adaptation_gate``), and
+    ∫Δf on the latter (``saturation_hold``, anti-windup)."""
     p = PARAMETERS_PER_BODY * task.robot.nv
     sig = Signature("parallel_passivity_adaptive")
     c = _common(sig, task, TASK_SIZE + p)
@@ -292,7 +297,10 @@ def build_parallel_passivity_adaptive(task: Task) -> Derived:
     pivot = min_ratio(c.ts.pivot_ratio, pivot)
     # π̂ held near a singularity and on saturation (Y ∝ 1/ratio there; docs/safety.md)
     z_dot = cs.vertcat(c.delta_f, adaptation_gate(task, tau, pivot) * pi_hat_dot)
-    _passivity_outputs(sig, c, u, ref, c.z + c.dt * z_dot, pivot)
+    z_f = c.z[:TASK_SIZE]  # int(Delta f) held on a clipped tick (anti-windup, docs/safety.md)
+    z_next = cs.vertcat(saturation_hold(task, tau, z_f, z_f + c.dt * c.delta_f),
+                        c.z[TASK_SIZE:] + c.dt * z_dot[TASK_SIZE:])
+    _passivity_outputs(sig, c, u, ref, z_next, pivot)
     sig.output("pi_hat_dot", pi_hat_dot, Port("per parameter of pi, per s", "π̂̇",
                                               "π̂̇ = −Γ⁻¹ Yᵀ e, (41), 002",
                                               "adaptation rate of the parameter estimate",

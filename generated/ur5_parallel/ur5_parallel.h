@@ -34,7 +34,7 @@
  *   ur5_parallel_gravity_regressor_eval      <= 368 bytes
  *   ur5_parallel_parallel_inverse_dynamics_eval <= 1248 bytes
  *   ur5_parallel_parallel_passivity_eval     <= 1232 bytes
- *   ur5_parallel_parallel_passivity_adaptive_eval <= 11520 bytes
+ *   ur5_parallel_parallel_passivity_adaptive_eval <= 11536 bytes
  *   ur5_parallel_parallel_pid_eval           <= 400 bytes
  *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 640 bytes
  *   ur5_parallel_parallel_output_feedback_eval <= 464 bytes
@@ -713,7 +713,7 @@ int ur5_parallel_parallel_passivity_eval_batch(long n, const ur5_parallel_parall
 size_t ur5_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_passivity_adaptive(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, Gamma) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio, pi_hat_dot) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11520 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11536 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
