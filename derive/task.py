@@ -108,6 +108,10 @@ CODEGEN_KEYS = {
 SAFETY_KEYS = {
     "residual_tolerance": Key("number > 0", "m, rad", f"{RESIDUAL_TOLERANCE:g}",
                               "above it a residual output returns STATUS_OFF_MODEL"),
+    "force_loop_z_max": Key("number > 0", "N s", "none",
+                            "bound of the separate force_loop's integrator, |z_next| <= "
+                            "z_max per contact (anti-windup; it has no J to hold against, "
+                            "the fused ticks hold at their effort bound)"),
 }
 
 
@@ -134,6 +138,7 @@ class Task:
     torque_rate_limit: float | None = None  # N m/s|N/s; None: no rate limit
     gravity_in_torque: bool = True  # False: every torque omits g(q), the robot adds it (libfranka)
     residual_tolerance: float | None = None  # m, rad; None: contract.RESIDUAL_TOLERANCE
+    force_loop_z_max: float | None = None  # N s, |z_next| of force_loop; None: no bound
     wrist: Wrist | None = None  # the end effector on a compliant wrist (004 Fig. 3b)
     q_reference: tuple[float, ...] | None = None  # nq; None: none declared
     structure: Structure | None = None  # [codegen.structure]: tick_000_special's constants
@@ -289,18 +294,19 @@ def _q_reference(table: dict[str, Any], robot: Robot, path: Path) -> dict[str, A
 
 
 def _safety(data: dict[str, Any], path: Path) -> dict[str, Any]:
-    """The [safety] table: residual_tolerance (> 0, finite)."""
+    """The [safety] table: residual_tolerance and force_loop_z_max (> 0, finite each)."""
     if "safety" not in data:
         return {}
     table = _get(data, "safety", dict, "", path)
     _check_keys(table, SAFETY_KEYS, "safety.", path)
     result: dict[str, Any] = {}
-    if "residual_tolerance" in table:
-        number = _number(table["residual_tolerance"], "safety.residual_tolerance", path)
-        if not 0 < number < float("inf"):
-            raise TaskError(f"{path}: field 'safety.residual_tolerance' must be > 0 and finite, "
-                            f"got {table['residual_tolerance']!r}")
-        result["residual_tolerance"] = number
+    for key in ("residual_tolerance", "force_loop_z_max"):
+        if key in table:
+            number = _number(table[key], f"safety.{key}", path)
+            if not 0 < number < float("inf"):
+                raise TaskError(f"{path}: field 'safety.{key}' must be > 0 and finite, "
+                                f"got {table[key]!r}")
+            result[key] = number
     return result
 
 

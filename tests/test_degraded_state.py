@@ -291,3 +291,34 @@ def test_a_wound_up_integral_is_held_and_unwinds(task, fn_name, entries, error):
     z_next = _block(fn, out, "z_next")
     assert np.array_equal(z_next[0, entries], wound[entries])
     assert np.array_equal(z_next[1, entries], unwound[entries] + dt * e)
+
+
+def test_force_loop_z_max_bounds_the_separate_integrator(tmp_path):
+    """The separate force_loop has no J to hold against; with the task's [safety]
+    force_loop_z_max it clamps z_next to +-z_max (anti-windup). panda_rod's valid sample fed
+    back 2000 ticks (the same measurement: an unreachable force reference) wound |z| 0.82 ->
+    55 N s at status 0; with z_max = 5 N s every entry stays within 5 N s, and inside the
+    bound z_next is the committed force_loop's z + dt e bit for bit."""
+    from pathlib import Path
+
+    from hybridgen.derive.codegen import generate
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "tasks" / "panda_rod.toml").read_text().replace(
+        'name = "panda_rod"', 'name = "panda_rod_zmax"')
+    path = tmp_path / "panda_rod_zmax.toml"
+    path.write_text(text + "\n[safety]\nforce_loop_z_max = 5.0\n")
+    task = load_task(path)
+    assert task.force_loop_z_max == 5.0
+    bounded = load(generate(task, tmp_path / "panda_rod_zmax"))["force_loop"]
+    free = load(root / "generated" / "panda_rod")["force_loop"]
+    values = ts.valid_inputs(ts.function("panda_rod", "force_loop"))[0]
+    assert np.array_equal(bounded(**values)["z_next"], free(**values)["z_next"])
+    z_free = z = np.asarray(values["z"], float)
+    for _ in range(2000):
+        z_free = free(**{**values, "z": z_free})["z_next"]
+        z = bounded(**{**values, "z": z})["z_next"]
+        assert bounded.last_status >= 0
+    assert np.abs(z_free).max() > 50.0 and np.abs(z).max() == 5.0

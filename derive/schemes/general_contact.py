@@ -451,7 +451,8 @@ def decoupled_outputs(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, d: Dec
 
 def build_force_loop(task: Task) -> Derived:
     """force_loop(f_meas, theta, N, Lambda_0o, alpha_d, z, k_p, k_i, dt) -> (alpha_meas, f_c_u,
-    z_next, power, power_projected, pivot_ratio, stability): Fig. 5 and Figs. 6-7.
+    z_next, power, power_projected, pivot_ratio, stability): Fig. 5 and Figs. 6-7; with the
+    task's [safety] force_loop_z_max, z_next = clamp(z + dt e, +-z_max) (anti-windup).
 
     alpha_meas = (N^T Lambda_0o^-1 N)^-1 N^T Lambda_0o^-1 f_meas, i.e. N alpha_meas =
     Omega_f(Lambda_0o) f_meas (every generalized inverse of N gives the same alpha after the
@@ -465,10 +466,11 @@ def build_force_loop(task: Task) -> Derived:
     f_meas = sig.input("f_meas", 6, PORT_F_MEAS)
     theta = sig.input("theta", 6, PORT_THETA)
     N = sig.input("N", 6, _rank(task), PORT_N)
-    fl = force_loop_stage(N, theta, f_meas, *force_loop_inputs(sig, task))
+    fl = force_loop_stage(N, theta, f_meas, *force_loop_inputs(sig, task),
+                          z_max=task.force_loop_z_max)
     sig.output("alpha_meas", fl.alpha_meas, PORT_ALPHA_MEAS)
     sig.output("f_c_u", fl.f_c_u, PORT_F_C_U)
-    force_loop_outputs(sig, fl)
+    force_loop_outputs(sig, fl, task.force_loop_z_max)
     sig.output("pivot_ratio", fl.pivot_ratio, PORT_PIVOT_RATIO)
     sig.output("stability", fl.stability, PORT_STABILITY)
     return sig.function()
@@ -556,15 +558,19 @@ def contact_force_torque(osp: OperationalSpace, Phi_e: cs.SX, N: cs.SX) -> cs.SX
 
 def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d: cs.SX,
                      z: cs.SX, k_p: cs.SX, k_i: cs.SX, dt: cs.SX, *,
-                     held_by: tuple[Task, cs.SX] | None = None) -> ForceLoopTerms:
+                     held_by: tuple[Task, cs.SX] | None = None,
+                     z_max: float | None = None) -> ForceLoopTerms:
     """``build_force_loop``'s terms for the contact normals N and relative velocity theta.
     ``held_by`` = (task, P): a tick that knows the torque P (nv x r) its decoupled stage puts
     out per newton along each column of N (``contact_force_torque``) holds z where the
     integral's own torque P_i k_i z+_i would exceed an effort limit (anti-windup,
-    ``robot.integral_hold``); the separate force_loop has no P and integrates freely."""
+    ``robot.integral_hold``); the separate force_loop has no P: it integrates freely, or,
+    with ``z_max`` (N s, the task's [safety] force_loop_z_max), z+ = clamp(z + dt e, +-z_max)."""
     alpha_meas, pivot_ratio = force_filter(N, L0o, f_meas)
     e = alpha_d - alpha_meas
     z_next = z + dt * e
+    if z_max is not None:
+        z_next = cs.fmin(cs.fmax(z_next, -z_max), z_max)
     if held_by is not None:
         task, P = held_by
         z_next = integral_hold(task, z, z_next, P * cs.repmat(k_i.T, P.size1(), 1))
@@ -573,9 +579,11 @@ def force_loop_stage(N: cs.SX, theta: cs.SX, f_meas: cs.SX, L0o: cs.SX, alpha_d:
                           pivot_ratio, force_loop_stability(k_p, k_i, dt))
 
 
-def force_loop_outputs(sig: Signature, fl: ForceLoopTerms) -> None:
-    """Declare z_next, power and power_projected on ``sig``."""
-    sig.output("z_next", fl.z_next, Port("N s", "z⁺", "z⁺ = z + Δt e, Fig. 5, 000", "integrator "
+def force_loop_outputs(sig: Signature, fl: ForceLoopTerms, z_max: float | None = None) -> None:
+    """Declare z_next (clamped to +-``z_max`` where given), power and power_projected."""
+    law = ("z⁺ = z + Δt e" if z_max is None
+           else f"z⁺ = clamp(z + Δt e, -{z_max!r} N s, {z_max!r} N s)")
+    sig.output("z_next", fl.z_next, Port("N s", "z⁺", f"{law}, Fig. 5, 000", "integrator "
                                          "state after this tick", frame=_ON_N))
     sig.output("power", fl.power, Port("W", "θᵀ f'_meas", "Fig. 6, 000",
                                        "power of the measured wrench"))
