@@ -228,6 +228,10 @@ class Signature:
     def has_input(self, name: str) -> bool:
         return name in self._inputs
 
+    def symbol(self, name: str) -> cs.SX:
+        """The symbol of the declared input ``name``."""
+        return self._inputs[name]
+
     def function(self) -> Derived:
         for name, port in self._ports.items():
             offset = self._outputs.get(port.limit_offset) if port.limit_offset else None

@@ -650,6 +650,30 @@ def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.S
     sig.output("g", g, PORT_G_ADDED)
 
 
+def applied_torque(sig: Signature, task: Task, q: cs.SX, tau: cs.SX) -> cs.SX:
+    """The total joint torque (gravity included) the robot applies when the wrapper sends the
+    command of the law's total torque ``tau`` (declared by ``torque_command`` on ``sig``): the
+    wrapper's clip in the kernel, the same arithmetic (docs/safety.md, "Saturation"): the
+    command (tau, or tau - g with gravity_in_torque = false) first to tau_prev +- r dt (a
+    torque_rate_limit), then to +-L (-L - g .. L - g), plus g again where the robot adds it.
+    Equal to ``tau`` (a select) where nothing clips."""
+    limits = np.array(effort_limits(task))
+    g = cs.SX.zeros(tau.numel()) if task.gravity_in_torque else gravity_torque(task.robot, q)
+    command = tau - g
+    clipped = command
+    if task.torque_rate_limit is not None:
+        window = task.torque_rate_limit * sig.symbol("dt")
+        tau_prev = sig.symbol("tau_prev")
+        clipped = cs.fmin(cs.fmax(clipped, tau_prev - window), tau_prev + window)
+    rows = []
+    for k in range(tau.numel()):
+        v = clipped[k]
+        if np.isfinite(limits[k]):
+            v = cs.fmin(cs.fmax(v, -float(limits[k]) - g[k]), float(limits[k]) - g[k])
+        rows.append(cs.if_else(v == command[k], tau[k], v + g[k]))
+    return cs.vertcat(*rows)
+
+
 def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
     """1 where an adaptive law may update its estimate this tick, else 0: the pivot ratio is
     not below NEAR_SINGULAR_THRESHOLD and the law's torque ``tau`` (gravity included) is within

@@ -106,7 +106,18 @@ def _separate(module, x: dict):
     return max(status, s_u), {
         **out, "S1": S1, "T2": T2, "theta": c["theta"], "e": e, "a_cmd": a_cmd, "u_m": u_m,
         "feedforward": feedforward,
-        "Phi_r_T2_u_f": contact_acceleration(out, T2, x["u_f"], np.zeros(6))}
+        "Phi_r_T2_u_f": contact_acceleration(out, T2, x["u_f"], np.zeros(6))
+        + _clip_share(module, x, out, T2)}
+
+
+def _clip_share(module, x: dict, out: dict, T2: np.ndarray) -> np.ndarray:
+    """S2 T2^T J M^-1 (tau - tau_unsaturated): what the wrapper's clip changes in Phi^r T2 u_f
+    (the wrench along T2 the robot applies; zero on an unclipped tick), numpy from dynamics'
+    M and J."""
+    d = module["dynamics"](q=x["q"], q_dot=x["q_dot"])
+    J, M = np.reshape(d["J"], (6, -1)), np.reshape(d["M"], (7, 7))
+    S2 = np.reshape(out["S2"], (6, -1))
+    return S2 @ T2.T @ J @ np.linalg.solve(M, out["tau"] - out["tau_unsaturated"])
 
 
 def test_tick_004_equals_the_separate_calls(push):
@@ -133,6 +144,31 @@ def test_tick_004_equals_the_separate_calls(push):
     record_error("panda_push", "tick_004 against the separate calls", worst, STATES)
     assert worst < 1e-12, worst
     assert statuses.count(0) >= STATES // 4, statuses
+
+
+def test_tick_004_state_follows_the_applied_torque(push):
+    """On a clipped tick (gains 100 times the scenario's: SATURATED) the state Phi_r_T2_u_f is
+    Phi^r T2 u_f plus S2 T2^T J M^-1 (tau - tau_unsaturated), the wrench along T2 the robot
+    applies, not the law's u_f (the former C returned Phi^r T2 u_f whatever the clip, and
+    the next tick's feed-forward predicted a plate acceleration no torque produced); on an
+    unclipped tick it is Phi^r T2 u_f bit for bit in the relation of the separate calls."""
+    _, module = push
+    tick = module["tick_004"]
+    rng = np.random.default_rng(8)
+    seen = 0
+    for _ in range(6):
+        x = _inputs(module, rng)
+        x.update(K_P_pose=np.full(6, 4e4), K_V_pose=np.full(6, 4e3))
+        status, out = _call(tick, _tick_inputs(x))
+        if status != STATUS_BY_LABEL["SATURATED"].code:
+            continue
+        seen += 1
+        T2 = np.reshape(out["T2"], (6, -1))
+        law = np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"]
+        share = _clip_share(module, x, out, T2)
+        assert np.abs(share).max() > 1e-3 * np.abs(law).max()  # the clip matters
+        assert rel_err(out["Phi_r_T2_u_f"], law + share) < 1e-10
+    assert seen >= 3, seen
 
 
 def test_tick_004_with_a_normal_force_sensor_is_the_alpha_form(push):

@@ -33,7 +33,7 @@ import casadi as cs
 
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
+from ..robot import LWA, PORT_TAU_0, SymbolicRobot, applied_torque, operational_space
 from . import general_contact as gc
 from . import motion_tick as mt
 from . import unknown_environment as ue
@@ -62,8 +62,10 @@ PORT_F_MEAS = Port("N, N m", "f_meas", _FF, "contact wrench the sensor measured 
 PORT_FEEDFORWARD = Port("m/s^2, rad/s^2", "ff", _FF, "the part of a^r that u_m does not set, "
                         "from the previous sample, taken off a_cmd (S2 a2 of the plate, -S1 "
                         "Phi11^r S1^T f^c of friction)", frame=LWA)
-PORT_PHI_R_T2_U_F = Port("m/s^2, rad/s^2", "Φ^r T2 u_f", "(1) under (13), 004", "Phi^r T2 u_f "
-                         "of this sample: the next tick's Phi_r_T2_u_f_prev", frame=LWA)
+PORT_PHI_R_T2_U_F = Port("m/s^2, rad/s^2", "Φ^r T2 u_f", "(1) under (13), 004; + S2 T2ᵀ J M⁻¹ "
+                         "(τ_applied − τ) on a clipped tick", "Phi^r T2 u_f of this sample "
+                         "under the torque the robot applies (the law's u_f unless the wrapper "
+                         "clips tau): the next tick's Phi_r_T2_u_f_prev", frame=LWA)
 PORT_U_M_OUT = dataclasses.replace(ue.PORT_U_M, equation="u_m = (S1ᵀS1)⁻¹ S1ᵀ (a_cmd − ff), "
                                    "(13), 004")
 PORT_PIVOT = Port("1", "", gc.PORT_PIVOT_RATIO.equation + "; 0 where |log(R_d R^T)| > pi - "
@@ -113,8 +115,13 @@ def build_tick_004(task: Task) -> Derived:
     sig.output("a_cmd", a_cmd, PORT_A_CMD)
     sig.output("u_m", u_m, PORT_U_M_OUT)
     sig.output("feedforward", feedforward, PORT_FEEDFORWARD)
-    sig.output("Phi_r_T2_u_f", cs.mtimes(law.osp.Lambda_inv, cs.mtimes(T2, u_f)),
-               PORT_PHI_R_T2_U_F)
+    # the state follows the torque the robot applies: on a clipped tick the wrench along T2
+    # is not u_f, and Phi^r T2 u_f = S2 T2^T Phi^r f^r (T2^T S1 = 0) moves by S2 T2^T J M^-1
+    # (tau_applied - tau_law) (docs/integration.md, "On a refusal")
+    tau_law = law.osp.torque(law.f_r, tau_0)
+    delta = applied_torque(sig, task, q, tau_law) - tau_law
+    sig.output("Phi_r_T2_u_f", cs.mtimes(law.osp.Lambda_inv, cs.mtimes(T2, u_f))
+               + cs.mtimes(law.S2, cs.mtimes(T2.T, law.osp.J_Minv(delta))), PORT_PHI_R_T2_U_F)
     sig.output("rotation", ue.rotation_condition(R_d), mt.PORT_ROTATION_D)
     return sig.function()
 

@@ -33,7 +33,7 @@
  *   panda_push_unknown_env_control_eval      <= 1984 bytes
  *   panda_push_unknown_env_contact_eval      <= 1888 bytes
  *   panda_push_special_basis_eval            <= 1136 bytes
- *   panda_push_tick_004_eval                 <= 2272 bytes
+ *   panda_push_tick_004_eval                 <= 2288 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_PUSH_STATUS_* below. A refusal takes precedence over a
@@ -595,7 +595,7 @@ int panda_push_special_basis_eval_batch(long n, const panda_push_special_basis_i
 size_t panda_push_special_basis_sizeof(int which);
 
 /* ==== panda_push_tick_004(q, q_dot, v_e, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, u_f, Phi_r_prev, Phi_r_T2_u_f_prev, f_meas, tau_0) -> (tau, tau_unsaturated, tau_safe, f_r, Phi_r, b_r, T1, S2, Phi_22_r, pivot_ratio, orthogonality, S1, T2, theta, e, a_cmd, u_m, feedforward, Phi_r_T2_u_f, rotation) ====
- * Derived in hybridgen.derive.schemes.tick_004. Stack: <= 2272 bytes.
+ * Derived in hybridgen.derive.schemes.tick_004. Stack: <= 2288 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -670,8 +670,8 @@ size_t panda_push_special_basis_sizeof(int which);
  *       unit per column of S1: m/s^2 for a translational, rad/s^2 for a rotational freedom; frame: coordinates on the columns of S1; symbol u_m; u_m = (S1^TS1)^-1 S1^T (a_cmd - ff), (13), 004
  *   feedforward[6] the part of a^r that u_m does not set, from the previous sample, taken off a_cmd (S2 a2 of the plate, -S1 Phi11^r S1^T f^c of friction)
  *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol ff; ff = (Phi^r T2 u_f)_prev - Phi^r_prev f_meas, (1) under (13), 004
- *   Phi_r_T2_u_f[6] Phi^r T2 u_f of this sample: the next tick's Phi_r_T2_u_f_prev
- *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^r T2 u_f; (1) under (13), 004
+ *   Phi_r_T2_u_f[6] Phi^r T2 u_f of this sample under the torque the robot applies (the law's u_f unless the wrapper clips tau): the next tick's Phi_r_T2_u_f_prev
+ *       unit m/s^2, rad/s^2; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol Phi^r T2 u_f; (1) under (13), 004; + S2 T2^T J M^-1 (tau_applied - tau) on a clipped tick
  *   rotation[1] R_d is a rotation: the tolerance less its largest departure from R^T R = 1, det R = 1; <= 0 returns STATUS_INVALID_INPUT
  *       unit 1; UNIT_NORM_TOLERANCE - max(max_ij |(R_d^T R_d - 1)_ij|, |det R_d - 1|)
  *       checked: condition
@@ -763,7 +763,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[14];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[257];
+  casadi_real w[261];
 } panda_push_tick_004_workspace;
 /* Evaluate once; returns a PANDA_PUSH_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
