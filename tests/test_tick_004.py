@@ -171,6 +171,44 @@ def test_tick_004_state_follows_the_applied_torque(push):
     assert seen >= 3, seen
 
 
+def test_tick_004_state_follows_a_rate_limited_command_without_gravity(push, tmp_path):
+    """The kernel's copy of the wrapper's clip with libfranka's conventions (gravity_in_torque
+    = false: the limits bound tau + g; torque_rate_limit 1000 N m/s around tau_prev): the
+    state's share is S2 T2^T J M^-1 (tau - tau_unsaturated) there too, and zero where the rate
+    window and the limits leave the command alone (tau_prev = the law, dt = 0.1 s)."""
+    from hybridgen.derive.codegen import generate
+
+    _, module = push
+    text = (ROOT / "tasks" / "panda_push.toml").read_text().replace(
+        'name = "panda_push"', 'name = "panda_push_franka"').replace(
+        'frame = "panda_hand_tcp"\n', 'frame = "panda_hand_tcp"\ngravity_in_torque = false\n'
+        "torque_rate_limit = 1000.0\n", 1).replace(
+        '"special_basis", "tick_004"]', '"tick_004"]')
+    path = tmp_path / "panda_push_franka.toml"
+    path.write_text(text)
+    tick = load(generate(load_task(path), tmp_path / "panda_push_franka"))["tick_004"]
+    rng = np.random.default_rng(9)
+    clipped = free = 0
+    for _ in range(8):
+        x = _inputs(module, rng)
+        law = tick(**_tick_inputs(x), tau_prev=np.zeros(7), dt=np.array([0.1]))
+        for tau_prev, dt in ((np.zeros(7), 1e-3), (law["tau_unsaturated"], 0.1)):
+            status, out = _call(tick, {**_tick_inputs(x), "tau_prev": tau_prev,
+                                       "dt": np.array([dt])})
+            if status < 0:
+                continue
+            T2 = np.reshape(out["T2"], (6, -1))
+            base = np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"]
+            share = _clip_share(module, x, out, T2)
+            assert rel_err(out["Phi_r_T2_u_f"], base + share) < 1e-10
+            if np.array_equal(out["tau"], out["tau_unsaturated"]):
+                free += 1
+                assert rel_err(out["Phi_r_T2_u_f"], base) < 1e-14  # no share: rounding only
+            else:
+                clipped += 1
+    assert clipped >= 4 and free >= 1, (clipped, free)
+
+
 def test_tick_004_with_a_normal_force_sensor_is_the_alpha_form(push):
     """f_meas = T2 alpha (a sensor of the normal force only): the feed-forward is the previous
     sample's S2 a2 with a2 = Phi22^r (u_f - alpha) by (15) (Phi^r T2 = S2 Phi22^r), 1e-12
