@@ -650,6 +650,30 @@ def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.S
     sig.output("g", g, PORT_G_ADDED)
 
 
+def applied_torque(sig: Signature, task: Task, q: cs.SX, tau: cs.SX) -> cs.SX:
+    """The total joint torque (gravity included) the robot applies when the wrapper sends the
+    command of the law's total torque ``tau`` (declared by ``torque_command`` on ``sig``): the
+    wrapper's clip in the kernel, the same arithmetic (docs/safety.md, "Saturation"): the
+    command (tau, or tau - g with gravity_in_torque = false) first to tau_prev +- r dt (a
+    torque_rate_limit), then to +-L (-L - g .. L - g), plus g again where the robot adds it.
+    Equal to ``tau`` (a select) where nothing clips."""
+    limits = np.array(effort_limits(task))
+    g = cs.SX.zeros(tau.numel()) if task.gravity_in_torque else gravity_torque(task.robot, q)
+    command = tau - g
+    clipped = command
+    if task.torque_rate_limit is not None:
+        window = task.torque_rate_limit * sig.symbol("dt")
+        tau_prev = sig.symbol("tau_prev")
+        clipped = cs.fmin(cs.fmax(clipped, tau_prev - window), tau_prev + window)
+    rows = []
+    for k in range(tau.numel()):
+        v = clipped[k]
+        if np.isfinite(limits[k]):
+            v = cs.fmin(cs.fmax(v, -float(limits[k]) - g[k]), float(limits[k]) - g[k])
+        rows.append(cs.if_else(v == command[k], tau[k], v + g[k]))
+    return cs.vertcat(*rows)
+
+
 def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
     """1 where an adaptive law may update its estimate this tick, else 0: the pivot ratio is
     not below NEAR_SINGULAR_THRESHOLD and the law's torque ``tau`` (gravity included) is within
@@ -690,13 +714,35 @@ def integral_hold(task: Task, z: cs.SX, z_plus: cs.SX, torque_per_z: cs.SX) -> c
     finite = np.flatnonzero(np.isfinite(limits)).tolist()
     if not finite:
         return z_plus
+    return _held(z, z_plus, lambda i: cs.mmax(cs.fabs(torque_per_z[finite, i] * z_plus[i])
+                                              - sx(limits[finite])) > 0)
+
+
+def _held(z: cs.SX, z_plus: cs.SX, beyond: Callable[[int], cs.SX]) -> cs.SX:
+    """Entry i: z_i (0 where the step crosses zero) where ``beyond(i)`` and the step grows
+    |z_i|, else z_plus_i (a select)."""
     rows = []
     for i in range(z.numel()):
-        excess = cs.fabs(torque_per_z[finite, i] * z_plus[i]) - sx(limits[finite])
+        outside = beyond(i)
         grows = cs.fabs(z_plus[i]) > cs.fabs(z[i])
         held = cs.if_else(z[i] * z_plus[i] < 0, 0, z[i])
-        rows.append(cs.if_else(cs.logic_and(cs.mmax(excess) > 0, grows), held, z_plus[i]))
+        rows.append(cs.if_else(cs.logic_and(outside, grows), held, z_plus[i]))
     return cs.vertcat(*rows)
+
+
+def saturation_hold(task: Task, tau: cs.SX, z: cs.SX, z_plus: cs.SX) -> cs.SX:
+    """z_next of a force integrator whose torque map is not formed (002's passivity laws:
+    lambda_2 int(Delta f) enters the reference velocity r (42), then C r, B r' and k_D e):
+    conditional integration on the law's torque ``tau`` (gravity included) itself. On a tick
+    where tau exceeds a finite effort limit L_j (the wrapper clips it: the integral does not
+    act), entry i keeps z_i, or 0 where the step crosses zero, if the step grows |z_i|; else,
+    and within the limits, z_next = z_plus exactly. No finite limit: z_plus (no bound)."""
+    limits = np.array(effort_limits(task))
+    finite = np.flatnonzero(np.isfinite(limits)).tolist()
+    if not finite:
+        return z_plus
+    beyond = cs.mmax(cs.fabs(tau[finite]) - sx(limits[finite])) > 0
+    return _held(z, z_plus, lambda i: beyond)
 
 
 def build_dynamics(robot: Robot) -> Derived:

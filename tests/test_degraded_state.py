@@ -258,13 +258,18 @@ def test_a_pose_error_near_pi_is_refused_in_the_003_fit():
 
 
 # (task, function, entries of z that integrate the force error, the error output): the laws
-# whose integral enters the torque through a known map (derive.robot.integral_hold).
+# whose integral enters the torque through a known map (derive.robot.integral_hold), and 002's
+# passivity laws, whose integral enters r (42) and is held on a clipped tick
+# (derive.robot.saturation_hold; it wound freely before 2026-12-15, the test failed there).
 HELD_INTEGRALS = [("ur5_figure8", "cole_control", slice(None), "e_f"),
                   ("hand_pen", "hand_control", slice(None), "e_f"),
                   ("ur5_parallel", "parallel_pid", slice(0, 3), "delta_f"),
                   ("panda_parallel", "parallel_pid_adaptive_gravity", slice(0, 3), "delta_f"),
                   ("ur5_parallel", "parallel_output_feedback", slice(0, 3), "delta_f"),
-                  ("panda_parallel", "parallel_inverse_dynamics", slice(None), "delta_f")]
+                  ("panda_parallel", "parallel_inverse_dynamics", slice(None), "delta_f"),
+                  ("ur5_parallel", "parallel_passivity", slice(None), "delta_f"),
+                  ("panda_parallel", "parallel_passivity", slice(None), "delta_f"),
+                  ("ur5_parallel", "parallel_passivity_adaptive", slice(0, 3), "delta_f")]
 
 
 @pytest.mark.parametrize(("task", "fn_name", "entries", "error"), HELD_INTEGRALS)
@@ -287,3 +292,34 @@ def test_a_wound_up_integral_is_held_and_unwinds(task, fn_name, entries, error):
     z_next = _block(fn, out, "z_next")
     assert np.array_equal(z_next[0, entries], wound[entries])
     assert np.array_equal(z_next[1, entries], unwound[entries] + dt * e)
+
+
+def test_force_loop_z_max_bounds_the_separate_integrator(tmp_path):
+    """The separate force_loop has no J to hold against; with the task's [safety]
+    force_loop_z_max it clamps z_next to +-z_max (anti-windup). panda_rod's valid sample fed
+    back 2000 ticks (the same measurement: an unreachable force reference) wound |z| 0.82 ->
+    55 N s at status 0; with z_max = 5 N s every entry stays within 5 N s, and inside the
+    bound z_next is the committed force_loop's z + dt e bit for bit."""
+    from pathlib import Path
+
+    from hybridgen.derive.codegen import generate
+    from hybridgen.derive.task import load_task
+    from hybridgen.runtime import load
+
+    root = Path(__file__).resolve().parents[1]
+    text = (root / "tasks" / "panda_rod.toml").read_text().replace(
+        'name = "panda_rod"', 'name = "panda_rod_zmax"')
+    path = tmp_path / "panda_rod_zmax.toml"
+    path.write_text(text + "\n[safety]\nforce_loop_z_max = 5.0\n")
+    task = load_task(path)
+    assert task.force_loop_z_max == 5.0
+    bounded = load(generate(task, tmp_path / "panda_rod_zmax"))["force_loop"]
+    free = load(root / "generated" / "panda_rod")["force_loop"]
+    values = ts.valid_inputs(ts.function("panda_rod", "force_loop"))[0]
+    assert np.array_equal(bounded(**values)["z_next"], free(**values)["z_next"])
+    z_free = z = np.asarray(values["z"], float)
+    for _ in range(2000):
+        z_free = free(**{**values, "z": z_free})["z_next"]
+        z = bounded(**{**values, "z": z})["z_next"]
+        assert bounded.last_status >= 0
+    assert np.abs(z_free).max() > 50.0 and np.abs(z).max() == 5.0

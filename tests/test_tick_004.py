@@ -106,7 +106,18 @@ def _separate(module, x: dict):
     return max(status, s_u), {
         **out, "S1": S1, "T2": T2, "theta": c["theta"], "e": e, "a_cmd": a_cmd, "u_m": u_m,
         "feedforward": feedforward,
-        "Phi_r_T2_u_f": contact_acceleration(out, T2, x["u_f"], np.zeros(6))}
+        "Phi_r_T2_u_f": contact_acceleration(out, T2, x["u_f"], np.zeros(6))
+        + _clip_share(module, x, out, T2)}
+
+
+def _clip_share(module, x: dict, out: dict, T2: np.ndarray) -> np.ndarray:
+    """S2 T2^T J M^-1 (tau - tau_unsaturated): what the wrapper's clip changes in Phi^r T2 u_f
+    (the wrench along T2 the robot applies; zero on an unclipped tick), numpy from dynamics'
+    M and J."""
+    d = module["dynamics"](q=x["q"], q_dot=x["q_dot"])
+    J, M = np.reshape(d["J"], (6, -1)), np.reshape(d["M"], (7, 7))
+    S2 = np.reshape(out["S2"], (6, -1))
+    return S2 @ T2.T @ J @ np.linalg.solve(M, out["tau"] - out["tau_unsaturated"])
 
 
 def test_tick_004_equals_the_separate_calls(push):
@@ -133,6 +144,69 @@ def test_tick_004_equals_the_separate_calls(push):
     record_error("panda_push", "tick_004 against the separate calls", worst, STATES)
     assert worst < 1e-12, worst
     assert statuses.count(0) >= STATES // 4, statuses
+
+
+def test_tick_004_state_follows_the_applied_torque(push):
+    """On a clipped tick (gains 100 times the scenario's: SATURATED) the state Phi_r_T2_u_f is
+    Phi^r T2 u_f plus S2 T2^T J M^-1 (tau - tau_unsaturated), the wrench along T2 the robot
+    applies, not the law's u_f (the former C returned Phi^r T2 u_f whatever the clip, and
+    the next tick's feed-forward predicted a plate acceleration no torque produced); on an
+    unclipped tick it is Phi^r T2 u_f bit for bit in the relation of the separate calls."""
+    _, module = push
+    tick = module["tick_004"]
+    rng = np.random.default_rng(8)
+    seen = 0
+    for _ in range(6):
+        x = _inputs(module, rng)
+        x.update(K_P_pose=np.full(6, 4e4), K_V_pose=np.full(6, 4e3))
+        status, out = _call(tick, _tick_inputs(x))
+        if status != STATUS_BY_LABEL["SATURATED"].code:
+            continue
+        seen += 1
+        T2 = np.reshape(out["T2"], (6, -1))
+        law = np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"]
+        share = _clip_share(module, x, out, T2)
+        assert np.abs(share).max() > 1e-3 * np.abs(law).max()  # the clip matters
+        assert rel_err(out["Phi_r_T2_u_f"], law + share) < 1e-10
+    assert seen >= 3, seen
+
+
+def test_tick_004_state_follows_a_rate_limited_command_without_gravity(push, tmp_path):
+    """The kernel's copy of the wrapper's clip with libfranka's conventions (gravity_in_torque
+    = false: the limits bound tau + g; torque_rate_limit 1000 N m/s around tau_prev): the
+    state's share is S2 T2^T J M^-1 (tau - tau_unsaturated) there too, and zero where the rate
+    window and the limits leave the command alone (tau_prev = the law, dt = 0.1 s)."""
+    from hybridgen.derive.codegen import generate
+
+    _, module = push
+    text = (ROOT / "tasks" / "panda_push.toml").read_text().replace(
+        'name = "panda_push"', 'name = "panda_push_franka"').replace(
+        'frame = "panda_hand_tcp"\n', 'frame = "panda_hand_tcp"\ngravity_in_torque = false\n'
+        "torque_rate_limit = 1000.0\n", 1).replace(
+        '"special_basis", "tick_004"]', '"tick_004"]')
+    path = tmp_path / "panda_push_franka.toml"
+    path.write_text(text)
+    tick = load(generate(load_task(path), tmp_path / "panda_push_franka"))["tick_004"]
+    rng = np.random.default_rng(9)
+    clipped = free = 0
+    for _ in range(8):
+        x = _inputs(module, rng)
+        law = tick(**_tick_inputs(x), tau_prev=np.zeros(7), dt=np.array([0.1]))
+        for tau_prev, dt in ((np.zeros(7), 1e-3), (law["tau_unsaturated"], 0.1)):
+            status, out = _call(tick, {**_tick_inputs(x), "tau_prev": tau_prev,
+                                       "dt": np.array([dt])})
+            if status < 0:
+                continue
+            T2 = np.reshape(out["T2"], (6, -1))
+            base = np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"]
+            share = _clip_share(module, x, out, T2)
+            assert rel_err(out["Phi_r_T2_u_f"], base + share) < 1e-10
+            if np.array_equal(out["tau"], out["tau_unsaturated"]):
+                free += 1
+                assert rel_err(out["Phi_r_T2_u_f"], base) < 1e-14  # no share: rounding only
+            else:
+                clipped += 1
+    assert clipped >= 4 and free >= 1, (clipped, free)
 
 
 def test_tick_004_with_a_normal_force_sensor_is_the_alpha_form(push):

@@ -34,7 +34,7 @@
  *   ur5_parallel_gravity_regressor_eval      <= 368 bytes
  *   ur5_parallel_parallel_inverse_dynamics_eval <= 1248 bytes
  *   ur5_parallel_parallel_passivity_eval     <= 1232 bytes
- *   ur5_parallel_parallel_passivity_adaptive_eval <= 11520 bytes
+ *   ur5_parallel_parallel_passivity_adaptive_eval <= 11536 bytes
  *   ur5_parallel_parallel_pid_eval           <= 400 bytes
  *   ur5_parallel_parallel_pid_adaptive_gravity_eval <= 640 bytes
  *   ur5_parallel_parallel_output_feedback_eval <= 464 bytes
@@ -80,7 +80,7 @@
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
  *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
  *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR). A task with no finite effort limit (none in the URDF, none given, no rate limit) never clips: never SATURATED, no near-singular refusal (any law between the two thresholds returns NEAR_SINGULAR) and no anti-windup (force integrals and adaptive estimates are held only against finite limits)
  */
 
 #include <stddef.h>
@@ -713,7 +713,7 @@ int ur5_parallel_parallel_passivity_eval_batch(long n, const ur5_parallel_parall
 size_t ur5_parallel_parallel_passivity_sizeof(int which);
 
 /* ==== ur5_parallel_parallel_passivity_adaptive(q, q_dot, x_d, x_d_dot, x_d_ddot, f_d, f_meas, z, dt, k_D, lambda_1, lambda_2, Gamma) -> (tau, tau_unsaturated, tau_safe, u, r, r_dot, e, delta_x, delta_f, z_next, pivot_ratio, pi_hat_dot) ====
- * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11520 bytes.
+ * Derived in hybridgen.derive.schemes.parallel_tracking. Stack: <= 11536 bytes.
  *
  * Inputs:
  *   q[3] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
