@@ -58,6 +58,7 @@ from hybridgen.runtime.core import contract, integrity
 from hybridgen.runtime.core.contract import (
     DT_RANGE,
     NEAR_SINGULAR_THRESHOLD,
+    NEAR_SINGULAR_THRESHOLD_SINGLE,
     PIVOT_FLOOR,
     PIVOT_FLOOR_SINGLE,
     PIVOT_THRESHOLD,
@@ -331,6 +332,7 @@ class CodegenContext:
             "pivot_threshold": repr(PIVOT_THRESHOLD),
             "singular_threshold": repr(SINGULAR_THRESHOLD),
             "near_singular_threshold": repr(NEAR_SINGULAR_THRESHOLD),
+            "near_singular_threshold_single": repr(NEAR_SINGULAR_THRESHOLD_SINGLE),
             "unit_norm_tolerance": repr(UNIT_NORM_TOLERANCE),
             "uses_safe": any(f["safe"] is not None for f in functions),
             "symmetry_tolerance": repr(SYMMETRY_TOLERANCE),

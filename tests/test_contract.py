@@ -32,6 +32,13 @@ def assert_carries_the_contract(folder: Path) -> None:
     assert f"#define {up}_SINGULAR_THRESHOLD {contract.SINGULAR_THRESHOLD!r} " in header
     assert (f"#define {up}_NEAR_SINGULAR_THRESHOLD {contract.NEAR_SINGULAR_THRESHOLD!r} "
             in header)
+    # The single-precision build's own, before double's (float's rounding grows like
+    # 1 / pivot_ratio: an OK float tau needs the larger one, docs/performance.md "Cortex-M7").
+    single = (f"#ifdef HYBRIDGEN_SINGLE_PRECISION\n#define {up}_NEAR_SINGULAR_THRESHOLD "
+              f"{contract.NEAR_SINGULAR_THRESHOLD_SINGLE!r} ")
+    assert single in header
+    assert header.index(single) < header.index(
+        f"#define {up}_NEAR_SINGULAR_THRESHOLD {contract.NEAR_SINGULAR_THRESHOLD!r} ")
     assert f"#define {up}_UNIT_NORM_TOLERANCE {contract.UNIT_NORM_TOLERANCE!r} " in header
     assert f"#define {up}_SYMMETRY_TOLERANCE {contract.SYMMETRY_TOLERANCE!r} " in header
     rules = header.split(" * Checks, in this order", 1)[1].split("*/", 1)[0]
@@ -95,7 +102,7 @@ def assert_carries_the_contract(folder: Path) -> None:
             guards = {
                 "converged": f"if (!(out->{name}[0] == 1) && status < {up}_STATUS_NOT_CONVERGED)"
                              f" status = {up}_STATUS_NOT_CONVERGED;",
-                "pivot": f"if (!(out->{name}[0] >= {contract.NEAR_SINGULAR_THRESHOLD!r}) && "
+                "pivot": f"if (!(out->{name}[0] >= {up}_NEAR_SINGULAR_THRESHOLD) && "
                          f"status < {up}_STATUS_NEAR_SINGULAR) status = "
                          f"{up}_STATUS_NEAR_SINGULAR;",
                 "saturate": f"v = out->{name}[k];",  # the clip loop of this port

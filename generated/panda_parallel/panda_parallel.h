@@ -117,7 +117,11 @@ extern "C" {
 /* ---- Thresholds the checks use ---- */
 #define PANDA_PARALLEL_PIVOT_THRESHOLD 1e-12  /* smallest LDL^T pivot of an spd / identity_plus_spd input, relative to its diagonal entry */
 #define PANDA_PARALLEL_SINGULAR_THRESHOLD 1e-12  /* pivot_ratio below: SINGULAR (refused) */
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD 0.001  /* single precision: pivot_ratio below: NEAR_SINGULAR (degraded; float's rounding of tau grows like 1 / pivot_ratio) */
+#else
 #define PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD 1e-06  /* pivot_ratio below: NEAR_SINGULAR (degraded) */
+#endif
 #ifdef HYBRIDGEN_SINGLE_PRECISION
 #define PANDA_PARALLEL_TINY_INPUT 1e-12  /* single precision: input entries below it in magnitude are read as 0 (no subnormal slow-down) */
 #else

@@ -44012,7 +44012,7 @@ int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 49)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -44105,7 +44105,7 @@ int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, pan
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 104)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -44235,7 +44235,7 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 77)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_decoupled_control_limit;
     int k, clipped = 0;
@@ -44342,7 +44342,7 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 14)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -44420,7 +44420,7 @@ int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_pro
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 146)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -44492,7 +44492,7 @@ int panda_rod_projections_general_eval(const panda_rod_projections_general_in* i
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 74)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -44553,7 +44553,7 @@ int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_compl
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 25)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -44710,7 +44710,7 @@ int panda_rod_tick_000_eval(const panda_rod_tick_000_in* in, panda_rod_tick_000_
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 72)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_limit;
     int k, clipped = 0;
@@ -44866,7 +44866,7 @@ int panda_rod_tick_000_special_eval(const panda_rod_tick_000_special_in* in, pan
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 72)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_special_limit;
     int k, clipped = 0;
@@ -45063,7 +45063,7 @@ int panda_rod_tick_000_real_eval(const panda_rod_tick_000_real_in* in, panda_rod
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_real_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 122)) return panda_rod_tick_000_real_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_real_limit;
     int k, clipped = 0;
@@ -45254,7 +45254,7 @@ int panda_rod_tick_000_pd_eval(const panda_rod_tick_000_pd_in* in, panda_rod_tic
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_pd_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 85)) return panda_rod_tick_000_pd_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_pd_limit;
     int k, clipped = 0;

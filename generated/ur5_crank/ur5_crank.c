@@ -21185,7 +21185,7 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 57)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21271,7 +21271,7 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 92)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21345,7 +21345,7 @@ int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_c
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 10)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21423,7 +21423,7 @@ int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinat
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 18)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   return status;
 }
@@ -21563,7 +21563,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 27)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_force_control_limit;
     int k, clipped = 0;
@@ -21726,7 +21726,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 28)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_motion_control_limit;
     int k, clipped = 0;
@@ -21904,7 +21904,7 @@ int ur5_crank_tick_003_force_eval(const ur5_crank_tick_003_force_in* in, ur5_cra
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 53)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_tick_003_force_limit;
@@ -22092,7 +22092,7 @@ int ur5_crank_tick_003_motion_eval(const ur5_crank_tick_003_motion_in* in, ur5_c
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 54)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_tick_003_motion_limit;

@@ -25207,7 +25207,7 @@ int ur5_parallel_task_space_dynamics_eval(const ur5_parallel_task_space_dynamics
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 49)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -25274,7 +25274,7 @@ int ur5_parallel_task_space_regressor_eval(const ur5_parallel_task_space_regress
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 91)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -25337,7 +25337,7 @@ int ur5_parallel_gravity_regressor_eval(const ur5_parallel_gravity_regressor_in*
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 73)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -25476,7 +25476,7 @@ int ur5_parallel_parallel_inverse_dynamics_eval(const ur5_parallel_parallel_inve
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 26)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_inverse_dynamics_limit;
     int k, clipped = 0;
@@ -25625,7 +25625,7 @@ int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 31)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_passivity_limit;
     int k, clipped = 0;
@@ -25779,7 +25779,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_pa
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 91)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_passivity_adaptive_limit;
     int k, clipped = 0;
@@ -25923,7 +25923,7 @@ int ur5_parallel_parallel_pid_eval(const ur5_parallel_parallel_pid_in* in, ur5_p
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 22)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_pid_limit;
     int k, clipped = 0;
@@ -26071,7 +26071,7 @@ int ur5_parallel_parallel_pid_adaptive_gravity_eval(const ur5_parallel_parallel_
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 34)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_pid_adaptive_gravity_limit;
     int k, clipped = 0;
@@ -26226,7 +26226,7 @@ int ur5_parallel_parallel_output_feedback_eval(const ur5_parallel_parallel_outpu
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 33)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= 1e-06) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_output_feedback_limit;
     int k, clipped = 0;

@@ -121,6 +121,16 @@ ORTHOGONALITY_TOLERANCE_SINGLE = 1e-5
 """ORTHOGONALITY_TOLERANCE of the single-precision build: N and T rounded to float and their
 product summed in float move the cosines by up to about 6 x 6e-8 (float's unit roundoff) = 4e-7;
 1e-9 would refuse every call (measured: INVALID_INPUT on all 256 bench records of tick_000)."""
+NEAR_SINGULAR_THRESHOLD_SINGLE = 1e-3
+"""NEAR_SINGULAR_THRESHOLD of the single-precision build: float's rounding of the torque grows
+like 1 / pivot_ratio, measured up to 1.0e-6 / pivot_ratio (relative to the torque's scale; the
+fused ticks on the bench's 256 records, docs/performance.md "Cortex-M7"). With double's 1e-6
+the float build returned OK with a tau more than 1e-3 off double's on 17 of those records (up to
+3.5e-3: panda_rod tick_000_special at pivot_ratio 6.3e-5, all of them below pivot_ratio 1e-3);
+at 1e-3 an OK (status 0) float tau stays within 3.3e-4 of double's (the largest over the ticks:
+ur5_parallel parallel_inverse_dynamics), and the records below are NEAR_SINGULAR (degraded,
+outputs kept). The refusals (SINGULAR, a clipped torque below NEAR_SINGULAR_THRESHOLD) are
+double's."""
 TINY_INPUT_SINGLE = 1e-12
 """TINY_INPUT of the single-precision build: the same rule in float, a cube of 1e-12 (1e-36)
 is still normal."""
@@ -252,7 +262,8 @@ def manifest_entry() -> dict[str, object]:
                        "tiny_input": TINY_INPUT,
                        "single_precision": {
                            "pivot_floor": PIVOT_FLOOR_SINGLE, "tiny_input": TINY_INPUT_SINGLE,
-                           "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE_SINGLE},
+                           "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE_SINGLE,
+                           "near_singular_threshold": NEAR_SINGULAR_THRESHOLD_SINGLE},
                        "orthogonality_tolerance": ORTHOGONALITY_TOLERANCE,
                        "residual_tolerance": RESIDUAL_TOLERANCE,
                        "euler_pitch_margin": EULER_PITCH_MARGIN,
@@ -266,6 +277,7 @@ def manifest_entry() -> dict[str, object]:
 
 __all__ = [
     "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN", "NEAR_SINGULAR_THRESHOLD",
+    "NEAR_SINGULAR_THRESHOLD_SINGLE",
     "ORTHOGONALITY_TOLERANCE", "PSD_TOLERANCE", "RESIDUAL_TOLERANCE", "PIVOT_FLOOR",
     "ROTATION_ERROR_MARGIN",
     "PIVOT_FLOOR_SINGLE", "PIVOT_THRESHOLD", "TINY_INPUT_SINGLE", "ORTHOGONALITY_TOLERANCE_SINGLE",
