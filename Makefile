@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup codegen test lint demo bench fuzz clean
+.PHONY: setup codegen test lint demo bench cortex-m7 fuzz clean
 
 setup: $(STAMP)
 
@@ -40,10 +40,18 @@ demo: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/run.py
 
+# Every fused tick of generated/ cross-compiled for a Cortex-M7 (double and single precision) and
+# run under qemu-system-arm on the bench's 256 records against the host (bench/cortex_m7.py);
+# rewrites docs/performance.md's "Cortex-M7" section, exits 1 if a tick differs from the host's
+# beyond its bound. Needs gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm (Debian).
+cortex-m7: $(STAMP)
+	$(PY) bench/cortex_m7.py --single --docs
+
 # The full fuzz campaign over the generated C under ASan/UBSan (tests/fuzz.py): every function
 # of every task, 20000 rows per input class; the suite runs a bounded slice (tests/test_fuzz.py).
 fuzz: $(STAMP)
 	$(PY) tests/fuzz.py
 
 clean:
-	rm -rf $(VENV) generated.tmp generated.old demo examples/embed/build bench/build build/fuzz
+	rm -rf $(VENV) generated.tmp generated.old demo examples/embed/build bench/build build/fuzz \
+	  examples/cortex_m7/build

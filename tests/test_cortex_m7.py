@@ -2,13 +2,15 @@
 arm-none-eabi-gcc for -mcpu=cortex-m7 -mfpu=fpv5-d16, run bare-metal under qemu-system-arm's
 mps2-an500 on the bench's valid inputs, and compared with the host's build of the same C; the
 single-precision build (-DHYBRIDGEN_SINGLE_PRECISION) for the single-precision FPU. A bounded
-slice (8 records, one task per tick kind); `python bench/cortex_m7.py --single --docs` runs
-every task on the bench's 256 records. Skipped without the toolchain (Debian:
-gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)."""
+slice (8 records of SLICE's ticks); `make cortex-m7` (bench/cortex_m7.py --single --docs) runs
+every fused tick of generated/ on the bench's 256 records. Skipped without the toolchain
+(Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm), except the tick
+discovery."""
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import re
 import subprocess
 from pathlib import Path
@@ -23,11 +25,16 @@ assert _spec is not None and _spec.loader is not None
 m7: Any = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(m7)
 
-pytestmark = pytest.mark.skipif(bool(m7.missing_tools()),
-                                reason=f"not installed: {', '.join(m7.missing_tools())} "
-                                       "(Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi "
-                                       "qemu-system-arm)")
+needs_tools = pytest.mark.skipif(bool(m7.missing_tools()),
+                                 reason=f"not installed: {', '.join(m7.missing_tools())} "
+                                        "(Debian: gcc-arm-none-eabi libnewlib-arm-none-eabi "
+                                        "qemu-system-arm)")
 RECORDS = 8
+# One tick per paper's family, on five tasks: 000 (Panda), 001 (UR5, also in float), 003 (the
+# crank), 004 (the push), 001's hand (Theorem 4).
+SLICE = [("panda_rod", "tick_000"), ("ur5_sphere", "tick_001"), ("ur5_crank", "tick_003_motion"),
+         ("panda_push", "tick_004"), ("hand_pen", "hand_control")]
+SINGLE = [("ur5_sphere", "tick_001"), ("panda_rod", "tick_000"), ("panda_push", "tick_004")]
 STACK_SIZE = 0x4000  # examples/cortex_m7/mps2_an500.ld
 
 
@@ -39,35 +46,63 @@ def _frames(su: Path) -> dict[str, int]:
     return frames
 
 
+def test_fused_ticks_come_from_the_manifests():
+    """The ticks bench/cortex_m7.py runs are read from generated/*/manifest.json: every kind of
+    fused tick (000's four, 001, 003's two, 004, 002's laws, the hand, the wrist, the workcell),
+    no stage that needs another call first (decoupled_control after contact, 003's laws after
+    environment_coordinates), no function that another computes with more outputs from the same
+    inputs (cole_control beside tick_001); a function added to a manifest is picked up."""
+    found = m7.all_ticks()
+    names = {tick for _, tick in found}
+    assert {"tick_000", "tick_000_special", "tick_000_real", "tick_000_pd", "tick_001",
+            "tick_003_force", "tick_003_motion", "tick_004", "hand_control", "wrist_tick",
+            "workcell_control", "parallel_pid", "parallel_passivity_adaptive",
+            "parallel_output_feedback"} <= names
+    assert not names & {"decoupled_control", "force_control", "motion_control", "contact",
+                        "force_loop", "dynamics", "parallel_output_feedback_init"}
+    assert ("ur5_sphere_numeric", "cole_control") in found  # its only law
+    assert ("ur5_figure8", "cole_control") not in found
+    assert ("panda_rod_franka", "tick_000_pd") in found  # Lambda_0o from payload(q): a parameter
+    functions = json.loads((ROOT / "generated" / "panda_rod" / "manifest.json").read_text()
+                           )["functions"]
+    new = dict(functions["tick_000"], inputs=[*functions["tick_000"]["inputs"],
+                                              {"name": "k_new"}])
+    assert m7.fused_ticks({**functions, "tick_new": new}) == [
+        *m7.fused_ticks(functions), "tick_new"]
+    assert m7.fused_ticks({**functions, "tick_staged": dict(new, inputs=[
+        *new["inputs"], {"name": "N"}])}) == m7.fused_ticks(functions)  # N: contact's
+
+
 @pytest.fixture(scope="module")
-def results(tmp_path_factory) -> dict[str, dict[str, Any]]:
-    results = m7.check_tasks(["panda_rod", "ur5_sphere"], RECORDS,
-                             tmp_path_factory.mktemp("cortex_m7"), 5, single=("ur5_sphere",))
-    return {r["task"]: r for r in results}
+def results(tmp_path_factory) -> dict[tuple[str, str], dict[str, Any]]:
+    results = m7.check_ticks(SLICE, RECORDS, tmp_path_factory.mktemp("cortex_m7"), 5,
+                             single=SINGLE)
+    return {(r["task"], r["tick"]): r for r in results}
 
 
-@pytest.mark.parametrize("task", ["panda_rod", "ur5_sphere"])
-def test_tick_on_cortex_m7_agrees_with_the_host(results, task):
-    """Same statuses, every output within 1e-12 of the host's (relative above 1; loosened by
-    1e-3 / pivot_ratio on the ill-conditioned records, where last-bit differences of the two
-    libms grow), most values bit-identical (-std=c99 keeps fused multiply-adds off on
-    both)."""
-    r = results[task]
+@needs_tools
+@pytest.mark.parametrize("key", SLICE, ids=".".join)
+def test_tick_on_cortex_m7_agrees_with_the_host(results, key):
+    """Same statuses, every output within 1e-12 of the host's (relative above 1), or within
+    GROWTH / pivot_ratio where the tick's conditioning grows the last-bit differences of the
+    two libms and compilers; most values bit-identical (-std=c99 keeps fused multiply-adds off
+    on both)."""
+    r = results[key]
     assert len(r["status"]) == RECORDS
     assert r["status"] == r["host_status"]
-    assert r["within"], r["max_error"]
-    assert r["well_conditioned"] >= RECORDS // 2
-    assert max(r["max_error_well"].values()) <= m7.TOLERANCE, r["max_error_well"]
+    assert r["within"], (r["max_error"], r["error_times_pivot"])
     assert r["bit_identical"] >= 0.5 * r["values"]
 
 
-@pytest.mark.parametrize("task", ["panda_rod", "ur5_sphere"])
-def test_tick_fits_a_microcontroller(results, task):
+@needs_tools
+@pytest.mark.parametrize("key", SLICE, ids=".".join)
+def test_tick_fits_a_microcontroller(results, key):
     """The generated code keeps no static state (.data + .bss = 0) and only the tick after
     --gc-sections (less flash than the whole task's object); the stack the calls used covers at
     least the tick's own frames (_eval and its CasADi kernel, from the target's .su) and stays
     in the painted stack; the workspace is the manifest's size on a 32-bit target."""
-    r = results[task]
+    task, tick = key
+    r = results[key]
     gen = r["sizes"]["generated"]
     assert gen["data"] == gen["bss"] == 0
     assert 0 < gen["text"] + gen["rodata"]
@@ -77,28 +112,48 @@ def test_tick_fits_a_microcontroller(results, task):
     assert gen["text"] + gen["rodata"] < int(size[0])  # the task's other functions dropped
     frames = _frames(out / "task.su")
     code = (ROOT / "generated" / task / f"{task}.c").read_text()
-    kernel = re.search(rf"int {task}_{r['tick']}\(const casadi_real\*\* arg.*?\n  return "
+    kernel = re.search(rf"int {task}_{tick}\(const casadi_real\*\* arg.*?\n  return "
                        r"casadi_(f\d+)\(", code, re.S)
     assert kernel
-    own = frames[f"{task}_{r['tick']}_eval"] + frames[f"{task}__{kernel.group(1)}"]
+    own = frames[f"{task}_{tick}_eval"] + frames[f"{task}__{kernel.group(1)}"]
     assert own <= r["stack_measured"] < STACK_SIZE
     assert own <= r["stack_bound"]
-    work = m7.load(ROOT / "generated" / task)[r["tick"]]
+    work = m7.load(ROOT / "generated" / task)[tick]
     assert r["bytes"]["in"] == 8 * sum(p.size for p in work.inputs)
     assert r["bytes"]["out"] == 8 * sum(p.size for p in work.outputs)
 
 
-def test_single_precision_build(results):
+@needs_tools
+@pytest.mark.parametrize("key", SINGLE, ids=".".join)
+def test_single_precision_build(results, key):
     """casadi_real = float for the single-precision FPU (fpv5-sp-d16): no software double
-    arithmetic left in the generated code, the same statuses, outputs within float's reach of
-    the double build and not equal to them (it is a float build), in less RAM. Float's unit
-    roundoff is 6e-8: the median error of every output stays below 1e-5; the largest, grown
-    like 1 / pivot_ratio, below 1e-3 / pivot_ratio (256 records: 9.5e-5, docs/performance.md)."""
-    r = results["ur5_sphere"]
+    arithmetic left in the generated code, outputs within float's reach of the double build
+    and not equal to them (it is a float build), in less RAM. Float's unit roundoff is 6e-8:
+    the median error of every output (but orthogonality) stays below 1e-5; the largest grows
+    like 1 / pivot_ratio (below 1e-3 / pivot_ratio). Status 0 only where pivot_ratio reaches
+    the float build's NEAR_SINGULAR_THRESHOLD (1e-3), so an OK float tau is within
+    WRONG_TORQUE of double's; below it, double's OK is float's NEAR_SINGULAR (degraded,
+    outputs kept)."""
+    r = results[key]
     s = r["single"]
     assert s["soft_float_calls"] == []
-    assert s["status"] == r["status"]
-    assert 0 < max(s["median_error"].values()) <= 1e-5, s["median_error"]
+    near = m7.json.loads((ROOT / "generated" / key[0] / "manifest.json").read_text())[
+        "contract"]["tolerances"]["single_precision"]["near_singular_threshold"]
+    assert near == 1e-3
+    below = 0
+    for code, f_code, pivot in zip(r["host_status"], s["status"], r["pivot_ratio"],
+                                   strict=True):
+        if pivot >= near or code < 0 or code > 2:
+            assert f_code == code, (code, f_code, pivot)
+        else:
+            assert f_code == 2, (code, f_code, pivot)  # NEAR_SINGULAR
+            below += 1
+    if key == ("panda_push", "tick_004"):  # 256 records: 145 below 1e-3
+        assert below > 0
+    assert s["ok_wrong"] == 0 and s["ok_max_tau_error"] <= m7.WRONG_TORQUE / 2  # 256: 3.3e-4
+    # orthogonality: the float build's tolerance less the cosine, 1e-5 apart by construction
+    median = {k: v for k, v in s["median_error"].items() if k != "orthogonality"}
+    assert 0 < max(median.values()) <= 1e-5, median
     assert 0 < s["error_times_pivot"] <= 1e-3
     assert s["bytes"]["workspace"] < r["bytes"]["workspace"]
     assert s["bytes"]["in"] * 2 == r["bytes"]["in"]

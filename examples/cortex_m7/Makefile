@@ -3,8 +3,9 @@
 # its outputs through semihosting. The input records come from bench/cortex_m7.py, which also
 # runs the same records on the host and compares (python bench/cortex_m7.py --help):
 #
-#   python bench/cortex_m7.py --tasks panda_rod [--single]   inputs (build/<task>_<real>/
-#                                             inputs.h), build, run, compare, sizes
+#   python bench/cortex_m7.py --ticks panda_rod [--single]   every fused tick of the task:
+#                                             inputs (build/<task>_<real>/<tick>/inputs.h),
+#                                             build, run, compare, sizes
 #   make TASK=panda_rod TICK=tick_000 run     then this build and run alone (its output on
 #                                             stderr: QEMU's semihosting console)
 #   make ... REAL=float                       casadi_real = float, for fpv5-sp-d16
@@ -14,7 +15,10 @@ TASK ?= panda_rod
 TICK ?= tick_000
 REAL ?= double
 BUILD ?= build/$(TASK)_$(REAL)
-INPUTS ?= $(BUILD)/inputs.h
+# The task's object is the same for every tick of the task: ticks share BUILD, each links its
+# image in its own TICK_BUILD (bench/cortex_m7.py builds task.o once, then the ticks).
+TICK_BUILD ?= $(BUILD)/$(TICK)
+INPUTS ?= $(TICK_BUILD)/inputs.h
 GEN ?= ../../generated/$(TASK)
 
 CC := arm-none-eabi-gcc
@@ -33,28 +37,32 @@ REAL_FLAGS := -DHYBRIDGEN_SINGLE_PRECISION -fsingle-precision-constant
 else ifneq ($(REAL),double)
 $(error REAL must be double or float)
 endif
-LDFLAGS := -T mps2_an500.ld -nostartfiles -Wl,--gc-sections -Wl,-Map=$(BUILD)/tick.map
+LDFLAGS := -T mps2_an500.ld -nostartfiles -Wl,--gc-sections -Wl,-Map=$(TICK_BUILD)/tick.map
 LDLIBS := -lm -lc -lgcc
 QEMU_FLAGS := -machine mps2-an500 -nographic -monitor none -serial none \
               -semihosting-config enable=on,target=native
 
-.PHONY: all run clean
+.PHONY: all object run clean
 
-all: $(BUILD)/tick.elf
+all: $(TICK_BUILD)/tick.elf
+
+object: $(BUILD)/task.o
 
 $(BUILD)/task.o: $(GEN)/$(TASK).c $(GEN)/$(TASK).h
 	mkdir -p $(BUILD)
 	$(CC) $(ARCH) $(CFLAGS) $(REAL_FLAGS) -I$(GEN) -c $< -o $@
 
-$(BUILD)/tick.elf: main.c startup.c semihost.c semihost.h mps2_an500.ld $(BUILD)/task.o $(INPUTS)
+$(TICK_BUILD)/tick.elf: main.c startup.c semihost.c semihost.h mps2_an500.ld $(BUILD)/task.o \
+                         $(INPUTS)
+	mkdir -p $(TICK_BUILD)
 	$(CC) $(ARCH) $(CFLAGS) $(REAL_FLAGS) -I$(GEN) -I. -DTASK=$(TASK) -DTICK=$(TICK) \
-	  -DHG_INPUTS='"$(abspath $(INPUTS))"' -c main.c -o $(BUILD)/main.o
-	$(CC) $(ARCH) $(CFLAGS) -c startup.c -o $(BUILD)/startup.o
-	$(CC) $(ARCH) $(CFLAGS) -c semihost.c -o $(BUILD)/semihost.o
-	$(CC) $(ARCH) $(LDFLAGS) $(BUILD)/startup.o $(BUILD)/semihost.o $(BUILD)/main.o \
-	  $(BUILD)/task.o $(LDLIBS) -o $@
+	  -DHG_INPUTS='"$(abspath $(INPUTS))"' -c main.c -o $(TICK_BUILD)/main.o
+	$(CC) $(ARCH) $(CFLAGS) -c startup.c -o $(TICK_BUILD)/startup.o
+	$(CC) $(ARCH) $(CFLAGS) -c semihost.c -o $(TICK_BUILD)/semihost.o
+	$(CC) $(ARCH) $(LDFLAGS) $(TICK_BUILD)/startup.o $(TICK_BUILD)/semihost.o \
+	  $(TICK_BUILD)/main.o $(BUILD)/task.o $(LDLIBS) -o $@
 
-run: $(BUILD)/tick.elf
+run: $(TICK_BUILD)/tick.elf
 	$(QEMU) $(QEMU_FLAGS) -kernel $<
 
 $(INPUTS):
