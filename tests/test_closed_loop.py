@@ -220,9 +220,10 @@ def test_simulate_regulates_paper_002s_pid_to_the_equilibrium(name, tmp_path, ca
     call a sample on a compliant plane (1e4 N/m, f_d = 10 N, x_d 2 cm along and 2 cm behind
     it). epsilon = x_e - x, x_e the equilibrium (44), follows exp(F t) z(0) of the
     linearisation (57) there within 3 % of epsilon(0) (measured 4.7e-3 UR5, 1.1e-2 Panda: the
-    offset's second order, the hold and the Panda's null-space motion), falls below 1 % of
-    epsilon(0) in 1 s (4.2e-3 both), and the force error |Delta f_n| from 10 N to < 1 N (0.84,
-    0.83: the slow mode of (57) at -2.40 1/s), with every call status 0."""
+    offset's second order, the hold and the Panda's null-space motion), |epsilon| at 0.5 s
+    below 3 % of epsilon(0) (1.7e-2 UR5, 1.4e-2 Panda), and the force error |Delta f_n| from
+    10 N to < 1 N at 1 s (0.84, 0.83: the slow mode of (57) at -2.40 1/s), with every call
+    status 0."""
     out = tmp_path / "sim"
     assert main(["simulate", str(ROOT / "tasks" / f"{name}.toml"), "--out", str(out),
                  "--duration", "1.0", "--dt", str(DT),

@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 
 from hybridgen.__main__ import main
+from hybridgen.derive.task import load_task
 from hybridgen.runtime.scenarios.sweep import (
     PARAMETERS,
     SweepError,
     SweepSpec,
+    check_scenario,
     load_spec,
     parameters_markdown,
     run_sweep,
@@ -258,3 +260,17 @@ def test_push_sweeps_an_edge_of_two_vertices(tmp_path):
     spec.write_text(spec.read_text().replace(str(path), str(bare)))
     with pytest.raises(SweepError, match="'ur5_edge_push' does not generate 'tick_004'"):
         run_sweep(load_spec(spec), gen, processes=False)
+
+
+def test_push_sweep_refuses_vertices_on_two_planes(tmp_path):
+    """The sweep moves one plate along -normals[0]: a 004 task whose second vertex has another
+    normal (the edge's second normal turned about x) would have run that plant silently; it is
+    a SweepError naming contact.normals[1]."""
+    path = _edge_push(tmp_path / "tilted",
+                      '["dynamics", "contact", "unknown_env_control", "tick_004"]')
+    text = path.read_text()
+    first = text.index("normal = [", text.index("position = [0.05"))
+    end = text.index("]", first)
+    path.write_text(text[:first] + "normal = [0.0, 0.0, 1.0" + text[end:])
+    with pytest.raises(SweepError, match=r"contact.normals\[1\]: .* not parallel"):
+        check_scenario(load_task(path), "unknown_env_control")

@@ -121,9 +121,12 @@ def _refusals(task):
 
 @pytest.mark.parametrize("name", TASKS)
 def test_tick_000_pd_lambda_refuses_what_the_four_calls_refuse(name, tasks, modules):
-    """The refusal code of the fused tick is the refusing call's, and tau_safe is kept."""
+    """The refusal code of the fused tick is the refusing call's, and it hands back tau_safe
+    (its only kept output), finite and equal to tick_000_pd's at the same inputs (A = B = 1:
+    tau_safe depends on neither; the separate calls keep it only where the refusing call has a
+    torque, 0 of 6 refusals on panda_rod)."""
     task, module = tasks[name], modules[name]
-    tick = module["tick_000_pd_lambda"]
+    tick, pd = module["tick_000_pd_lambda"], module["tick_000_pd"]
     rng = np.random.default_rng(7)
     for what, change in _refusals(task):
         x = {**_inputs(task, rng), **change}
@@ -131,6 +134,10 @@ def test_tick_000_pd_lambda_refuses_what_the_four_calls_refuse(name, tasks, modu
         fused_status, out = _call(tick, x)
         assert status < 0, what
         assert fused_status == status, what
+        assert set(out) == {"tau_safe"} and np.isfinite(out["tau_safe"]).all(), (what, out)
+        pd_status, pd_out = _call(pd, {**x, "A": np.eye(6), "B": np.eye(6)})
+        assert pd_status < 0 and "tau_safe" in pd_out, what
+        assert rel_err(out["tau_safe"], pd_out["tau_safe"]) < 1e-12, what
         if "tau_safe" in ref:
             assert rel_err(out["tau_safe"], ref["tau_safe"]) < 1e-12, what
 

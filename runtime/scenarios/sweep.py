@@ -441,6 +441,12 @@ def check_scenario(task: Task, function: str) -> None:
             raise SweepError(f"function: unknown_env_control sweeps run 004's fused tick; task "
                              f"'{task.name}' does not generate 'tick_004' (add it to "
                              "[codegen] functions)")
+        n0 = np.asarray(contact.normals[0], dtype=float)
+        for i, n in enumerate(contact.normals[1:], start=1):  # one plate, moving along -n0
+            if not np.allclose(np.asarray(n, dtype=float), n0, rtol=0.0, atol=1e-9):
+                raise SweepError(f"contact.normals[{i}]: unknown_env_control sweeps push one "
+                                 f"plate along -normals[0] = {n0.tolist()}; task "
+                                 f"'{task.name}' has normals[{i}] = {list(n)}, not parallel")
     if function == "decoupled_control" and (
             contact is None or contact.normals is None or len(contact.normals) != 2
             or task.robot.payload is None):
