@@ -827,12 +827,32 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         # wins over NOT_CONVERGED (the contract's degraded_order); the flag stays 0 under it
         hiding = [c for c in _accepted(fn) if c > CODE["NOT_CONVERGED"]]
         assert np.isin(status, [CODE["NOT_CONVERGED"]] + hiding).all(), status
-        assert (status == CODE["NOT_CONVERGED"]).any(), status
+        # a sample whose torque the wrapper clipped is SATURATED; one within the limits shows
+        # NOT_CONVERGED (a law may saturate on every sample: odd_crank's tick_003_motion, a
+        # scratch task of the hold-out pass, 32 of 32 on seeds 0-7, its link of 50 kg m^2 on
+        # joints limited to 15-60 N m)
+        clipped = _wrapper_clipped(fn, out)
+        assert (status[clipped] == CODE["SATURATED"]).all(), (status, clipped)
+        if not clipped.all():
+            assert (status[~clipped] == CODE["NOT_CONVERGED"]).any(), (status, clipped)
         flag = next(p for p in fn.outputs if "converged" in p.checks)
         assert not out[:, flag.offset : flag.offset + flag.size].any()
         assert np.isfinite(out).all() and (out != FILL).any()
-        fn(**samples[int(np.argmax(status == CODE["NOT_CONVERGED"]))])
-        assert fn.last_status == CODE["NOT_CONVERGED"]
+        shown = status == CODE["NOT_CONVERGED"]
+        fn(**samples[int(np.argmax(shown))])
+        assert fn.last_status == (CODE["NOT_CONVERGED"] if shown.any() else CODE["SATURATED"])
+
+
+def _wrapper_clipped(fn: GeneratedFunction, out: np.ndarray) -> np.ndarray:
+    """Per row of flat C outputs: whether the torque command differs from tau_unsaturated (the
+    wrapper clipped it); all False for a function without a torque command."""
+    if not _has_saturate(fn.spec):
+        return np.zeros(len(out), dtype=bool)
+    ports = {p.name: p for p in fn.outputs}
+    tau = ports[next(p["name"] for p in fn.spec["outputs"] if "saturate" in p["checks"])]
+    law = ports["tau_unsaturated"]
+    return (out[:, tau.offset : tau.offset + tau.size]
+            != out[:, law.offset : law.offset + law.size]).any(axis=1)
 
 
 # (task, function) of the committed tasks (tasks/) whose outputs stay finite when any one
