@@ -14,12 +14,13 @@ import pytest
 from hybridgen.__main__ import main
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import load
+from hybridgen.runtime import StatusError, load
 from hybridgen.runtime.scenarios.closed_loop import (
     K_P,
     K_V,
     NotSimulable,
     StatusTally,
+    simulate_task,
     unknown_env_loop,
 )
 from hybridgen.runtime.scenarios.common import reference_configuration, start_configuration
@@ -212,3 +213,45 @@ def test_simulate_starts_at_the_tasks_q_reference():
     assert summary.gap["e_r = u_d - u"] < 0.01
     for label, residual in summary.identities.items():
         assert float(np.max(residual)) < 1e-9, label
+
+
+class _RefusingAt:
+    """generated/double_pendulum whose inverse_dynamics returns SINGULAR (-5) from its third
+    call on (a plant that walked into a configuration the generated code refuses)."""
+
+    def __init__(self, module, refuse_from: int = 3):
+        self.module, self.calls, self.refuse_from = module, 0, refuse_from
+
+    def __contains__(self, name: object) -> bool:
+        return name in self.module
+
+    def __getitem__(self, name: str):
+        fn, outer = self.module[name], self
+
+        class Refusing:
+            last_status = 0
+
+            def __call__(self, **inputs):
+                outer.calls += 1
+                if outer.calls >= outer.refuse_from:
+                    self.last_status = -5
+                    raise StatusError(f"double_pendulum.{name}: status -5 (SINGULAR)", -5)
+                self.last_status = 0
+                return fn(**inputs)
+
+            def __getattr__(self, attribute):
+                return getattr(fn, attribute)
+
+        return Refusing()
+
+
+def test_simulate_names_a_refusal_mid_loop(tmp_path, capsys):
+    """A generated call refused inside the loop is NotSimulable naming the function, its status
+    and the call (hybridgen simulate printed a 25-line StatusError traceback on a hold-out arm
+    whose tick_000_pd went SINGULAR after 157 ticks; `simulate` exits 2 on NotSimulable)."""
+    task = load_task(ROOT / "tasks" / "double_pendulum.toml")
+    module = _RefusingAt(load(ROOT / "generated" / "double_pendulum"))
+    with pytest.raises(NotSimulable, match=r"the inverse_dynamics loop stopped at generated "
+                       r"call 3: double_pendulum.inverse_dynamics: status -5 \(SINGULAR\); "
+                       r"start it elsewhere \(robot.q_reference\)"):
+        simulate_task(task, module, tmp_path, DT, DURATION)

@@ -35,7 +35,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...derive.task import Task
-from ..core import GeneratedFunction, GeneratedModule
+from ..core import GeneratedFunction, GeneratedModule, StatusError
 from ..simulation import (
     ContactPlant,
     FrameContactPlant,
@@ -541,11 +541,19 @@ def simulate_task(task: Task, module: GeneratedModule, out: str | Path, dt: floa
                   duration: float = 1.0) -> list[Summary]:
     """Every control function of ``task`` in closed loop: ``out/<task>_<function>.png`` and
     ``.json`` each, with a note per generated function that returned a status other than OK
-    (``StatusTally``). NotSimulable if the task has none (the message names them)."""
+    (``StatusTally``). NotSimulable if the task has none (the message names them), or if a
+    generated call refuses mid-loop (StatusError: the function, its status, the calls before)."""
     summaries = []
     for function in controls_of(task):
         tally = StatusTally(module)
-        summary = LOOPS[function](task, cast(GeneratedModule, tally), dt, duration)
+        try:
+            summary = LOOPS[function](task, cast(GeneratedModule, tally), dt, duration)
+        except StatusError as exc:  # the plant reached a state the generated code refuses
+            calls = sum(tally.counts.values())
+            raise NotSimulable(
+                f"task '{task.name}': the {function} loop stopped at generated call {calls}: "
+                f"{exc}; start it elsewhere (robot.q_reference) or lower the loop's "
+                f"demands ({'; '.join(tally.notes()) or 'every earlier call OK'})") from exc
         summary.notes.extend(tally.notes())
         stem = Path(out) / f"{task.name}_{function}"
         plot_summary(summary, stem.with_suffix(".png"))
