@@ -409,7 +409,9 @@ def _numbers(element: ET.Element, attribute: str, count: int, where: str,
 def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
     """Refuse a URDF whose numbers no rigid body can have, before Pinocchio reads it: every
     ``<inertial>``'s mass finite and >= 0, its inertia tensor finite and positive
-    semi-definite, finite origins; every moving joint's axis finite and non-zero. Principal
+    semi-definite, finite origins; every moving joint's axis finite and non-zero, and a
+    revolute or prismatic joint's limit lower <= upper (Pinocchio reads lower > upper, and
+    hybridgen's manifest read it as no limit: a swapped pair lost its limits silently). Principal
     moments that violate the triangle inequality (I1 + I2 >= I3) and rotational inertia
     without mass are warned about (UserWarning), not refused: physically inconsistent, they
     leave M positive semi-definite, and stock models (allegro, romeo, pr2, bolt) have them.
@@ -488,6 +490,13 @@ def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
             _numbers(origin, "rpy", 3, f"{where} origin", "0 0 0")
         if kind not in ("revolute", "continuous", "prismatic"):
             continue
+        limit = joint.find("limit")
+        if kind != "continuous" and limit is not None:
+            lower = _numbers(limit, "lower", 1, f"{where} limit", "0")[0]
+            upper = _numbers(limit, "upper", 1, f"{where} limit", "0")[0]
+            if lower > upper:  # equal (0, 0: URDFs written without limits) means none
+                raise ModelError(f"{where} limit: lower {lower:g} > upper {upper:g} (swapped?); "
+                                 "equal values mean no position limit")
         axis_tag = joint.find("axis")
         if axis_tag is None:
             continue  # URDF default: (1, 0, 0)

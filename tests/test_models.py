@@ -165,7 +165,8 @@ def _chain_urdf(l1: str = '<mass value="1.0"/><inertia ixx="0.01" iyy="0.02" izz
                 l2: str = '<mass value="0.5"/><inertia ixx="0.004" iyy="0.004" izz="0.002"/>',
                 base: str = "", axis1: str = "0 0 1", origin1: str = "0 0 0.1",
                 j2: str = 'type="revolute"><axis xyz="0 1 0"/>',
-                j2_origin: str = "0.3 0 0", extra: str = "") -> str:
+                j2_origin: str = "0.3 0 0", extra: str = "",
+                limit2: str = '<limit lower="-2" upper="2" effort="10" velocity="2"/>') -> str:
     """A two-link arm: base -j1 (revolute, axis1)-> l1 -j2-> l2 -fixed-> tip. Each argument
     replaces one field, so each test breaks exactly one thing."""
     limit = '<limit lower="-2" upper="2" effort="10" velocity="2"/>'
@@ -178,7 +179,7 @@ def _chain_urdf(l1: str = '<mass value="1.0"/><inertia ixx="0.01" iyy="0.02" izz
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <origin xyz="{origin1}"/><axis xyz="{axis1}"/>{limit}</joint>
   <joint name="j2" {j2}<parent link="l1"/><child link="l2"/>
-    <origin xyz="{j2_origin}"/>{limit}</joint>
+    <origin xyz="{j2_origin}"/>{limit2}</joint>
   <joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/>
     <origin xyz="0.2 0 0"/></joint>{extra}
 </robot>
@@ -219,6 +220,10 @@ def test_valid_chain_loads(tmp_path):
         ({"axis1": "0 nan 1"}, "joint 'j1' axis: 'xyz' must be finite"),
         ({"axis1": "0 1"}, "joint 'j1' axis: 'xyz' must be 3 number"),
         ({"origin1": "0 0 inf"}, "joint 'j1' origin: 'xyz' must be finite"),
+        ({"limit2": '<limit lower="1.8" upper="-1.8" effort="10" velocity="2"/>'},
+         r"joint 'j2' limit: lower 1.8 > upper -1.8 \(swapped\?\)"),
+        ({"limit2": '<limit lower="-1" upper="nan" effort="10" velocity="2"/>'},
+         "joint 'j2' limit: 'upper' must be finite"),
         # l2 massless: j2 carries nothing, M_22 = 0 at every configuration.
         ({"l2": '<mass value="0"/><inertia ixx="0" iyy="0" izz="0"/>'},
          "joint 'j2' moves no inertia .*links l2, tip"),
@@ -230,7 +235,8 @@ def test_valid_chain_loads(tmp_path):
     ],
     ids=["negative_mass", "nan_mass", "inf_mass", "mass_not_a_number", "mass_missing",
          "negative_moment", "indefinite", "nan_inertia",
-         "zero_axis", "nan_axis", "short_axis", "inf_origin", "massless_moving_body",
+         "zero_axis", "nan_axis", "short_axis", "inf_origin", "swapped_limits", "nan_limit",
+         "massless_moving_body",
          "singular_M"],
 )
 def test_unphysical_urdf_is_refused(tmp_path, kwargs, message):
