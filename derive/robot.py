@@ -582,9 +582,11 @@ def joint_damping(task: Task) -> tuple[float, ...]:
     return tuple(given.get(j.name, d) for j, d in zip(robot.joints, default, strict=True))
 
 
-PORT_TAU_SAFE_NO_GRAVITY = Port("N m|N", "τ_safe", "τ_safe = − D q̇ (the robot adds g(q))",
+PORT_TAU_SAFE_NO_GRAVITY = Port("N m|N", "τ_safe", "τ_safe = − D q̇ (the robot adds g(q)), "
+                                "clipped to −L − g .. L − g",
                                 "safe torque without gravity (gravity_in_torque = false): "
-                                "joint damping only, the robot adds g(q); kept (the only output) "
+                                "joint damping only, the robot adds g(q), clipped so that "
+                                "tau_safe + g is within the effort limits; kept (the only output) "
                                 "when the call is refused and q, q_dot are valid",
                                 checks=("safe",))
 PORT_G_ADDED = Port("N m|N", "g(q)", "τ + g(q) = the total joint torque",
@@ -601,11 +603,19 @@ def gravity_torque(robot: Robot, q: cs.SX) -> cs.SX:
 
 
 def safe_torque(robot: Robot, q: cs.SX, q_dot: cs.SX, damping: tuple[float, ...],
-                gravity: bool = True) -> cs.SX:
-    """tau_safe = g(q) - D q_dot (gravity compensation with joint damping); ``gravity=False``:
-    - D q_dot, for a robot that adds g(q) itself (libfranka)."""
+                limits: tuple[float, ...] | None = None) -> cs.SX:
+    """tau_safe = g(q) - D q_dot (gravity compensation with joint damping); with ``limits``
+    (nv effort limits L, gravity_in_torque = false, for a robot that adds g(q) itself:
+    libfranka) - D q_dot clipped to -L - g(q) .. L - g(q) where L is finite, so that the total
+    tau_safe + g the robot applies is within the limits, as tau's (the wrapper's later clip
+    to +-L cannot do that: it has no g on a refusal)."""
     damper = cs.SX(np.array(damping)) * q_dot
-    return gravity_torque(robot, q) - damper if gravity else -damper
+    g = gravity_torque(robot, q)
+    if limits is None:
+        return g - damper
+    safe = [-damper[k] if not np.isfinite(L) else cs.fmin(cs.fmax(-damper[k], -L - g[k]), L - g[k])
+            for k, L in enumerate(limits)]
+    return cs.vertcat(*safe)
 
 
 def _without_gravity(port: Port) -> Port:
@@ -625,9 +635,10 @@ def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.S
     ``tau_safe`` = g(q) - D q_dot, the output a refusal keeps (docs/safety.md).
 
     With ``[robot] gravity_in_torque = false`` (libfranka's convention, docs/integration.md)
-    every torque omits g(q): tau = tau_law - g(q), tau_unsaturated likewise, tau_safe = - D q_dot,
-    the extra output ``g`` = g(q), and the effort limits bound the total tau + g (the wrapper
-    clips tau to -L - g .. L - g; the rate limit acts on tau, as libfranka's limitRate)."""
+    every torque omits g(q): tau = tau_law - g(q), tau_unsaturated likewise, tau_safe = - D q_dot
+    clipped to -L - g .. L - g (in the kernel: a refusal has no g), the extra output ``g`` =
+    g(q), and the effort limits bound the total tau + g (the wrapper clips tau to -L - g ..
+    L - g; the rate limit acts on tau, as libfranka's limitRate)."""
     nv = task.robot.nv
     if task.torque_rate_limit is not None:
         if not sig.has_input("tau_prev"):
@@ -645,7 +656,7 @@ def torque_command(sig: Signature, task: Task, q: cs.SX, q_dot: cs.SX, tau: cs.S
     g = gravity_torque(task.robot, q)
     sig.output("tau", tau - g, _without_gravity(dataclasses.replace(limited, limit_offset="g")))
     sig.output("tau_unsaturated", tau - g, _without_gravity(PORT_TAU_UNSATURATED))
-    sig.output("tau_safe", safe_torque(task.robot, q, q_dot, damping, gravity=False),
+    sig.output("tau_safe", safe_torque(task.robot, q, q_dot, damping, effort_limits(task)),
                PORT_TAU_SAFE_NO_GRAVITY)
     sig.output("g", g, PORT_G_ADDED)
 

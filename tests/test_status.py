@@ -236,18 +236,24 @@ def assert_refused(status: np.ndarray, out: np.ndarray, label: str,
 def assert_safe_torque(fn: GeneratedFunction, samples: list[dict[str, np.ndarray]],
                        tau_safe: np.ndarray) -> None:
     """tau_safe of refused samples: zero where q or q_dot is not finite, else finite, within
-    the effort limits, and equal to the kernel's own tau_safe at that (q, q_dot) (the same
+    the effort limits (tau_safe + g where the robot adds g: gravity_in_torque = false, g from
+    the kernel), and equal to the kernel's own tau_safe at that (q, q_dot) (the same
     expression, here from a valid sample with the state replaced)."""
-    limits = np.array([np.inf if x is None else x
-                       for x in next(p for p in fn.spec["outputs"]
-                                     if "saturate" in p["checks"])["limits"]])
+    spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
+    limits = np.array([np.inf if x is None else x for x in spec["limits"]])
     base = valid_inputs(fn)[0]
     for values, safe in zip(samples, tau_safe, strict=True):
         q, q_dot = np.asarray(values["q"], float), np.asarray(values["q_dot"], float)
         if not (q_valid(fn.task, q) and np.isfinite(q_dot).all()):
             assert not safe.any(), safe
             continue
-        assert np.isfinite(safe).all() and (np.abs(safe) <= limits).all(), safe
+        offset = 0.0
+        if spec.get("limit_offset"):
+            state = {k: np.asarray(v, float) for k, v in {**base, "q": q, "q_dot": q_dot}.items()}
+            offset = np.asarray(_kernel(fn.task, fn.name)(**state)[spec["limit_offset"]],
+                                float).reshape(-1)
+        assert np.isfinite(safe).all() and (np.abs(safe + offset) <= limits * (1 + 1e-15)).all(), \
+            safe
         try:
             expected = fn(**{**base, "q": q, "q_dot": q_dot})["tau_safe"]
         except (StatusError, InputError) as err:  # the state refused with base's other inputs

@@ -25,7 +25,7 @@ from hybridgen.derive.ports import Signature
 from hybridgen.derive.robot import PORT_TAU, effort_limits, joint_damping, payload_inertia
 from hybridgen.derive.schemes import check_task
 from hybridgen.derive.task import TaskError, load_task
-from hybridgen.runtime import load
+from hybridgen.runtime import InputError, load
 from hybridgen.runtime.core.contract import STATUS_BY_LABEL
 
 from reference import random_configuration
@@ -64,7 +64,8 @@ def _control_inputs(module, rng, q, scale):
 def test_tau_plus_g_equals_the_default_tasks_tau(franka, default):
     """200 seeded states, half of them saturating: tau + g(q) of the no-gravity task equals the
     default task's tau (1e-12 relative), the same for tau_unsaturated, with the same status;
-    g equals Pinocchio's computeGeneralizedGravity and dynamics' g; tau_safe = -D q_dot."""
+    g equals Pinocchio's computeGeneralizedGravity and dynamics' g; tau_safe = -D q_dot
+    clipped to -L - g .. L - g (tau_safe + g within the limits: the robot adds g)."""
     task, module = franka
     base_task, base = default
     model = task.robot.model
@@ -87,7 +88,9 @@ def test_tau_plus_g_equals_the_default_tasks_tau(franka, default):
         assert np.abs(out["tau"] + out["g"] - ref["tau"]).max() <= 1e-12 * scale
         assert np.abs(out["tau_unsaturated"] + out["g"] - ref["tau_unsaturated"]).max() \
             <= 1e-12 * scale
-        assert np.abs(out["tau_safe"] + D * values["q_dot"]).max() <= 1e-15
+        L = np.array(effort_limits(task))
+        assert np.abs(out["tau_safe"] - np.clip(-D * values["q_dot"], -L - out["g"],
+                                                L - out["g"])).max() <= 1e-15
         dyn = module["dynamics"](q=q, q_dot=values["q_dot"])
         assert np.abs(dyn["g"] - out["g"]).max() <= 1e-12 * np.abs(g).max()
     assert 50 <= saturated <= 100  # the large commands saturate, the small ones do not
@@ -108,6 +111,38 @@ def test_saturation_bounds_the_total_torque(franka):
     assert (np.abs(total) <= L * (1 + 1e-15)).all() and np.isclose(np.abs(total), L).any()
     # clipping the command itself to +-L (the rule without gravity) would differ
     assert np.abs(out["tau"] - np.clip(out["tau_unsaturated"], -L, L)).max() > 1.0
+
+
+def test_safe_torque_plus_g_is_within_the_limits(franka):
+    """The robot adds g(q) to tau_safe too: on 200 seeded states with q_dot up to 1e3 (damping
+    far beyond the limits, of the sign of g on half of them) |tau_safe + g| <= L, on accepted
+    calls (tau_safe beside tau) and on refusals (a non-finite theta_dot_prime_u: tau_safe
+    alone, g zeroed, compared with the accepted call's g), and tau_safe = -D q_dot wherever that
+    total is within L. Clipped to +-L alone (the rule with gravity, before 2026-12-15) the total
+    passed L on joint 2 already at |q_dot| <= 1 rad/s (D = 59.2 N m s/rad) and reached 1.69 L
+    at the Panda's velocity limits."""
+    task, module = franka
+    fn = module["decoupled_control"]
+    L = np.array(effort_limits(task))
+    D = np.array(joint_damping(task))
+    rng = np.random.default_rng(21)
+    beyond = 0
+    for k in range(200):
+        q = random_configuration(task.robot, rng)
+        values = _control_inputs(module, rng, q, 1.0)
+        g = fn(**values)["g"]
+        sign = np.sign(g) if k % 2 else -np.sign(g)
+        values["q_dot"] = -sign * rng.uniform(0.0, 1e3, 7)  # -D q_dot along +-g
+        out = fn(**values)
+        with pytest.raises(InputError) as refused:
+            fn(**{**values, "theta_dot_prime_u": np.full(6, np.nan)})
+        assert fn.last_status == CODE["NONFINITE_INPUT"]
+        for safe in (out["tau_safe"], refused.value.kept["tau_safe"]):
+            assert (np.abs(safe + g) <= L * (1 + 1e-15)).all(), (safe + g) / L
+            inside = np.abs(-D * values["q_dot"] + g) <= L
+            assert np.array_equal(safe[inside], -D[inside] * values["q_dot"][inside])
+            beyond += int((~inside).any())
+    assert beyond >= 200  # the clip was reached on most states
 
 
 def test_manifest_and_header_say_which_convention(franka, default):

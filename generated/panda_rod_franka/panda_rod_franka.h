@@ -33,7 +33,7 @@
  *   panda_rod_franka_decoupled_control_eval  <= 2320 bytes
  *   panda_rod_franka_force_loop_eval         <= 736 bytes
  *   panda_rod_franka_payload_eval            <= 256 bytes
- *   panda_rod_franka_tick_000_pd_eval        <= 4336 bytes
+ *   panda_rod_franka_tick_000_pd_eval        <= 4288 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_ROD_FRANKA_STATUS_* below. A refusal takes precedence over a
@@ -53,7 +53,8 @@
  * This task has [robot] gravity_in_torque = false (libfranka's convention): every torque
  * command omits g(q), which the robot adds; the output g = g(q) is the gravity it adds, the
  * effort limits bound the total tau + g (tau clipped to -limit - g .. limit - g) and
- * tau_safe = -D q_dot. Such a function also outputs tau_safe (joint damping D from the task):
+ * tau_safe = -D q_dot clipped to -limit - g .. limit - g (tau_safe + g within the limits). Such
+ * a function also outputs tau_safe (joint damping D from the task):
  * on every refusal where q is finite with unit (cos, sin) pairs
  * and q_dot is finite, tau_safe is the one output not zeroed (computed by a second small
  * kernel, <fn>_safe, from q and q_dot alone). A control loop applies tau on a status >= 0 and
@@ -346,8 +347,8 @@ size_t panda_rod_franka_contact_sizeof(int which);
  *       effort limits on tau + g (the total torque): 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
  *   tau_unsaturated[7] the torque command before the effort (and rate) limits, WITHOUT gravity (gravity_in_torque = false): the robot adds g(q), output g
  *       unit N m|N; symbol tau; the law's torque before saturation, minus g(q): the robot adds gravity
- *   tau_safe[7] safe torque without gravity (gravity_in_torque = false): joint damping only, the robot adds g(q); kept (the only output) when the call is refused and q, q_dot are valid
- *       unit N m|N; symbol tau_safe; tau_safe = - D q_dot (the robot adds g(q))
+ *   tau_safe[7] safe torque without gravity (gravity_in_torque = false): joint damping only, the robot adds g(q), clipped so that tau_safe + g is within the effort limits; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = - D q_dot (the robot adds g(q)), clipped to -L - g .. L - g
  *       checked: safe
  *   g[7] gravity torque the robot adds to tau (gravity_in_torque = false, libfranka's convention); the effort limits bound tau + g; zero on a refusal (dynamics' g is always there)
  *       unit N m|N; symbol g(q); tau + g(q) = the total joint torque
@@ -601,7 +602,7 @@ int panda_rod_franka_payload_eval_batch(long n, const panda_rod_franka_payload_i
 size_t panda_rod_franka_payload_sizeof(int which);
 
 /* ==== panda_rod_franka_tick_000_pd(q, q_dot, v_e, f_meas, Lambda_0o, alpha_d, z, k_p, k_i, dt, Phi_e, b_e, A, B, p_d, R_d, v_d, a_d, K_P_pose, K_V_pose, tau_0) -> (tau, tau_unsaturated, tau_safe, g, f, theta_dot_prime_cmd, f_c_cmd, z_next, power, power_projected, N, theta, T_dot_beta, alpha_meas, pivot_ratio, orthogonality, stability, e, theta_dot_prime_u, rotation) ====
- * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 4336 bytes.
+ * Derived in hybridgen.derive.schemes.motion_tick. Stack: <= 4288 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -662,8 +663,8 @@ size_t panda_rod_franka_payload_sizeof(int which);
  *       effort limits on tau + g (the total torque): 87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0
  *   tau_unsaturated[7] the torque command before the effort (and rate) limits, WITHOUT gravity (gravity_in_torque = false): the robot adds g(q), output g
  *       unit N m|N; symbol tau; the law's torque before saturation, minus g(q): the robot adds gravity
- *   tau_safe[7] safe torque without gravity (gravity_in_torque = false): joint damping only, the robot adds g(q); kept (the only output) when the call is refused and q, q_dot are valid
- *       unit N m|N; symbol tau_safe; tau_safe = - D q_dot (the robot adds g(q))
+ *   tau_safe[7] safe torque without gravity (gravity_in_torque = false): joint damping only, the robot adds g(q), clipped so that tau_safe + g is within the effort limits; kept (the only output) when the call is refused and q, q_dot are valid
+ *       unit N m|N; symbol tau_safe; tau_safe = - D q_dot (the robot adds g(q)), clipped to -L - g .. L - g
  *       checked: safe
  *   g[7] gravity torque the robot adds to tau (gravity_in_torque = false, libfranka's convention); the effort limits bound tau + g; zero on a refusal (dynamics' g is always there)
  *       unit N m|N; symbol g(q); tau + g(q) = the total joint torque
@@ -807,7 +808,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[21];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[520];
+  casadi_real w[522];
 } panda_rod_franka_tick_000_pd_workspace;
 /* Evaluate once; returns a PANDA_ROD_FRANKA_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
