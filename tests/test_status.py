@@ -751,8 +751,8 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
     """An input scaled up until the law asks for more than the effort limits -> SATURATED
     (+3), tau = clip(tau_unsaturated, -limit, limit) entry by entry (with a limit_offset o, the
     gravity the robot adds: the total tau + o within the limits, tau = clip(tau_unsaturated,
-    -limit - o, limit - o)), at least one entry at its limit, the other outputs kept and no
-    exception (both call paths)."""
+    -limit - o, limit - o); with a torque_rate_limit r, first clipped to tau_prev +- r dt), at
+    least one entry at its limit, the other outputs kept and no exception (both call paths)."""
     fn = function(task, fn_name)
     spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
     limits = np.array([np.inf if x is None else x for x in spec["limits"]])
@@ -772,8 +772,14 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
                         or np.array_equal(tau, law)):
                     continue
                 offset = out[spec["limit_offset"]] if "limit_offset" in spec else 0.0
-                assert np.array_equal(tau, np.clip(law, -limits - offset, limits - offset))
-                assert (np.abs(law + offset) > limits).any()
+                expected, fast = law, False
+                if spec.get("rate_limit") is not None:  # tau_prev +- rate dt first
+                    step = spec["rate_limit"] * np.asarray(scaled["dt"]).item()
+                    prev = np.asarray(scaled["tau_prev"], float)
+                    expected = np.clip(law, prev - step, prev + step)
+                    fast = bool((np.abs(law - prev) > step).any())
+                assert np.array_equal(tau, np.clip(expected, -limits - offset, limits - offset))
+                assert fast or (np.abs(law + offset) > limits).any()
                 assert (np.abs(tau + offset) <= limits * (1 + 1e-15)).all()
                 status, _ = c_batch(task, fn, [scaled])
                 assert status.tolist() == [fn.last_status]
