@@ -41,6 +41,7 @@ import ctypes
 import errno
 import importlib.metadata
 import json
+import math
 import os
 import secrets
 import shutil
@@ -418,15 +419,19 @@ class CodegenContext:
 def _limits(model: Any, joint: Any) -> dict[str, float | None]:
     """The URDF's limits of one joint as Pinocchio holds them; None where there is none: the
     position of a continuous joint (its q entries are cos and sin), a position range with
-    lower >= upper and a velocity or effort limit of 0 (URDFs written without limits)."""
+    lower >= upper, a velocity or effort limit of 0 (URDFs written without limits) and any
+    infinite one (Pinocchio's for a joint without a <limit> tag, which the C joint table
+    printed as the undeclared identifier ``inf``)."""
     lower: float | None = float(model.lowerPositionLimit[joint.idx_q])
     upper: float | None = float(model.upperPositionLimit[joint.idx_q])
-    if joint.kind == "continuous" or not lower < upper:  # type: ignore[operator]
+    if (joint.kind == "continuous" or not lower < upper  # type: ignore[operator]
+            or not (math.isfinite(lower) and math.isfinite(upper))):  # type: ignore[arg-type]
         lower = upper = None
     velocity = float(model.velocityLimit[joint.idx_v])
     effort = float(model.effortLimit[joint.idx_v])
-    return {"lower": lower, "upper": upper, "velocity": velocity if velocity > 0 else None,
-            "effort": effort if effort > 0 else None}
+    return {"lower": lower, "upper": upper,
+            "velocity": velocity if 0 < velocity < math.inf else None,
+            "effort": effort if 0 < effort < math.inf else None}
 
 
 def robot_entry(robot: Robot, source: str) -> dict[str, Any]:

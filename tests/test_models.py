@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from hybridgen.derive.codegen import generate
 from hybridgen.derive.models import ModelError, build_robot, example_robot_urdf, load_urdf
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
 
 from reference import PANDA_FINGERS, URDF_CHAIN
 
@@ -315,3 +320,22 @@ def test_a_name_shared_by_a_link_and_a_joint_means_the_link(robot, frame, rename
     assert r.model.names[fr.parentJoint] == parent
     assert r.model.getFrameId(frame) == r.frame_id  # every plant's lookup by name
     assert [f.name for f in r.model.frames].count(renamed) == 1
+
+
+def test_a_joint_without_a_limit_tag_generates(tmp_path):
+    """A continuous joint with no <limit> tag (URDF allows it): Pinocchio holds infinite
+    velocity and effort limits, which the C joint table printed as `inf` (an undeclared
+    identifier: codegen died in its stack-usage build, a hold-out URDF); now no limit (None in
+    the manifest, INFINITY in C), and the code compiles, loads and runs."""
+    (tmp_path / "arm.urdf").write_text(
+        _chain_urdf(j2='type="continuous"><axis xyz="0 1 0"/>', limit2=""))
+    (tmp_path / "arm.toml").write_text('name = "nolimit"\n[robot]\nurdf = "arm.urdf"\n'
+                                       'frame = "tip"\n[codegen]\nfunctions = ["dynamics"]\n')
+    generate(load_task(tmp_path / "arm.toml"), tmp_path / "gen" / "nolimit")
+    folder = tmp_path / "gen" / "nolimit"
+    joints = json.loads((folder / "manifest.json").read_text())["robot"]["joints"]
+    assert joints[1]["kind"] == "continuous"
+    assert joints[1]["limits"] == {"lower": None, "upper": None, "velocity": None, "effort": None}
+    assert "INFINITY, INFINITY, INFINITY, INFINITY}" in (folder / "nolimit.c").read_text()
+    out = load(folder)["dynamics"](q=np.array([0.3, 1.0, 0.0]), q_dot=np.zeros(2))
+    assert np.isfinite(out["M"]).all()
