@@ -48,12 +48,21 @@ EXTRA_GENERATED = [Path(p) for p in os.environ.get("HYBRIDGEN_EXTRA_GENERATED", 
     os.pathsep) if p]
 
 
+def task_folder(task: str) -> Path:
+    """The generated folder of task ``task``: FOLDER/<task> for the first folder of
+    EXTRA_GENERATED that holds it, else generated/<task>."""
+    for folder in EXTRA_GENERATED:
+        if (folder / task / "manifest.json").is_file():
+            return folder / task
+    return ROOT / "generated" / task
+
+
 def task_file(task: str) -> Path:
     """The task file of generated task ``task``: tasks/<task>.toml, else <folder>/../tasks/
     <task>.toml for the first folder of EXTRA_GENERATED that holds generated/<task>."""
-    for folder in EXTRA_GENERATED:
-        if (folder / task / "manifest.json").is_file():
-            return folder.parent / "tasks" / f"{task}.toml"
+    folder = task_folder(task)
+    if folder.parent != ROOT / "generated":
+        return folder.parent.parent / "tasks" / f"{task}.toml"
     return ROOT / "tasks" / f"{task}.toml"
 SANITIZE = ("-O1", "-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
             "-fno-omit-frame-pointer")
@@ -481,7 +490,7 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
 def campaign(tasks: list[str], samples: int, build_dir: Path) -> list[Result]:
     results = []
     for task in tasks:
-        task_dir = ROOT / "generated" / task
+        task_dir = task_folder(task)  # a user's own task under EXTRA_GENERATED too
         manifest = json.loads((task_dir / "manifest.json").read_text())
         for fn in manifest["functions"]:
             for i, kind in enumerate(CLASSES):
