@@ -812,10 +812,20 @@ def requires_operational_space(task: Task, fn: str) -> None:
     """The precondition of every function that factorises Λ_0⁻¹ = J M⁻¹ Jᵀ (6 x 6, the
     operational-space inertia of (13), 000; (13), 004; (8), 003): nv >= 6 joints, else J has
     rank nv < 6 and Λ_0⁻¹ is singular at every configuration (the call would return
-    STATUS_SINGULAR on every tick); ``TaskError`` naming 'codegen.functions' and ``fn``."""
-    if task.robot.nv < 6:
+    STATUS_SINGULAR on every tick); ``TaskError`` naming 'codegen.functions' and ``fn``. The
+    same where fewer than 6 of the nv degrees of freedom move the operational frame (a frame on
+    the fixed base, J = 0, or on a branch: a finger, a torso), which J's rank cannot exceed."""
+    robot = task.robot
+    if robot.nv < 6:
         raise TaskError(f"{task.functions_field}: '{fn}' needs nv >= 6 joints (J M^-1 J^T, "
-                        f"6 x 6, must be invertible); the robot has nv = {task.robot.nv}")
+                        f"6 x 6, must be invertible); the robot has nv = {robot.nv}")
+    model = robot.model
+    support = model.supports[model.frames[robot.frame_id].parentJoint]
+    moving = sum(model.joints[j].nv for j in support if j > 0)
+    if moving < 6:
+        raise TaskError(f"{task.functions_field}: '{fn}' needs 6 degrees of freedom moving the "
+                        f"operational frame '{robot.frame}' (J M^-1 J^T, 6 x 6, must be "
+                        f"invertible); {moving} of the robot's nv = {robot.nv} move it")
 
 
 def requires_payload(task: Task) -> None:

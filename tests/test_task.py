@@ -142,6 +142,26 @@ def test_functions_of_lambda_0_need_six_joints(tmp_path, fn):
     assert str(path) in str(err.value)
 
 
+@pytest.mark.parametrize(("robot", "frame", "moving", "nv"), [
+    ("ur5", "base_link", 0, 6),                 # on the fixed base: J = 0
+    ("allegro_right_hand", "link_3.0_tip", 4, 16),  # one finger of a 16-joint hand
+])
+def test_functions_of_lambda_0_need_six_joints_moving_the_frame(tmp_path, robot, frame, moving,
+                                                                 nv):
+    """nv >= 6 is not enough: J's rank is at most the degrees of freedom on the frame's own
+    chain, so a frame on the fixed base (a hold-out task: tick_000 generated, SINGULAR on every
+    call) or on one finger of a hand is refused at configuration time, naming the frame."""
+    path = tmp_path / "task.toml"
+    path.write_text(f'name = "x"\n[robot]\nexample_robot_data = "{robot}"\nframe = "{frame}"\n'
+                    '[contact]\nvertices = [{ position = [0.0, 0.0, 0.0], '
+                    'normal = [0.0, 0.0, -1.0] }]\n[codegen]\nfunctions = ["tick_000"]\n')
+    with pytest.raises(TaskError) as err:
+        check_task(load_task(path))
+    assert (f"field 'codegen.functions': 'tick_000' needs 6 degrees of freedom moving the "
+            f"operational frame '{frame}' (J M^-1 J^T, 6 x 6, must be invertible); {moving} of "
+            f"the robot's nv = {nv} move it") in str(err.value)
+
+
 def test_the_parser_does_not_check_the_registry(tmp_path):
     """load_task only parses: an unknown function passes it, check_task (and the registry's
     lookup in codegen) refuses it."""
