@@ -808,6 +808,14 @@ def payload_inertia(payload: Payload, R: cs.SX) -> cs.SX:
                       cs.horzcat(m * cx, I_c - m * cs.mtimes(cx, cx)))
 
 
+def frame_dofs(robot: Robot) -> int:
+    """The degrees of freedom that move the operational frame: the nv of the joints on its
+    chain from the root (model.supports of its parent joint), the most J's rank can reach."""
+    model = robot.model
+    support = model.supports[model.frames[robot.frame_id].parentJoint]
+    return sum(model.joints[j].nv for j in support if j > 0)
+
+
 def requires_operational_space(task: Task, fn: str) -> None:
     """The precondition of every function that factorises Λ_0⁻¹ = J M⁻¹ Jᵀ (6 x 6, the
     operational-space inertia of (13), 000; (13), 004; (8), 003): nv >= 6 joints, else J has
@@ -819,9 +827,7 @@ def requires_operational_space(task: Task, fn: str) -> None:
     if robot.nv < 6:
         raise TaskError(f"{task.functions_field}: '{fn}' needs nv >= 6 joints (J M^-1 J^T, "
                         f"6 x 6, must be invertible); the robot has nv = {robot.nv}")
-    model = robot.model
-    support = model.supports[model.frames[robot.frame_id].parentJoint]
-    moving = sum(model.joints[j].nv for j in support if j > 0)
+    moving = frame_dofs(robot)
     if moving < 6:
         raise TaskError(f"{task.functions_field}: '{fn}' needs 6 degrees of freedom moving the "
                         f"operational frame '{robot.frame}' (J M^-1 J^T, 6 x 6, must be "

@@ -162,6 +162,30 @@ def test_functions_of_lambda_0_need_six_joints_moving_the_frame(tmp_path, robot,
             f"the robot's nv = {nv} move it") in str(err.value)
 
 
+PLANE = ('[surface]\nspace = "pose"\nparameters = ["x", "y", "roll", "pitch", "yaw"]\n'
+         'phi = ["x", "y", "0", "roll", "pitch", "yaw"]\nnormals = [[0, 0, 1, 0, 0, 0]]\n')
+
+
+@pytest.mark.parametrize(("robot", "frame", "extra", "fn", "message"), [
+    ("allegro_right_hand", "link_1.0", "", "parallel_pid",
+     "'parallel_pid' needs 3 degrees of freedom moving the operational frame 'link_1.0' (J_A "
+     "of rank 3); 2 of the robot's nv = 16 move it"),
+    ("ur5", "forearm_link", PLANE, "cole_control",
+     "'cole_control' needs a J of rank m = 6: only 3 of the robot's nv = 6 joints move the "
+     "operational frame 'forearm_link'"),
+])
+def test_task_space_laws_need_the_joints_on_the_frames_chain(tmp_path, robot, frame, extra, fn,
+                                                             message):
+    """002's translational laws (J_A, 3 rows) and 001's square J likewise: fewer joints on the
+    frame's chain than the task space's dimension is a rank-deficient J at every q."""
+    path = tmp_path / "task.toml"
+    path.write_text(f'name = "x"\n[robot]\nexample_robot_data = "{robot}"\nframe = "{frame}"\n'
+                    f'{extra}[codegen]\nfunctions = ["{fn}"]\n')
+    with pytest.raises(TaskError, match="field 'codegen.functions': ") as err:
+        check_task(load_task(path))
+    assert message in str(err.value)
+
+
 def test_the_parser_does_not_check_the_registry(tmp_path):
     """load_task only parses: an unknown function passes it, check_task (and the registry's
     lookup in codegen) refuses it."""

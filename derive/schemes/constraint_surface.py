@@ -41,6 +41,7 @@ from ..robot import (
     PORT_Q,
     PORT_Q_DOT,
     SymbolicRobot,
+    frame_dofs,
     integral_hold,
     rpy_from_rotation,
     rpy_rate_matrix,
@@ -92,6 +93,11 @@ def requires_surface_square_jacobian(fn: str) -> Callable[[Task], None]:
             raise TaskError(f"{task.functions_field}: '{fn}' needs a square J: the robot has "
                             f"nv = {nv} joints, the surface's space '{space}' has "
                             f"m = {SPACES[space]} (001 Sec. 2)")
+        moving = frame_dofs(task.robot)
+        if moving < nv:
+            raise TaskError(f"{task.functions_field}: '{fn}' needs a J of rank m = {nv}: "
+                            f"only {moving} of the robot's nv = {nv} joints move the "
+                            f"operational frame '{task.robot.frame}'")
     return requires
 
 

@@ -66,6 +66,7 @@ from ..robot import (
     PORT_Q_DOT,
     SymbolicRobot,
     adaptation_gate,
+    frame_dofs,
     integral_hold,
     torque_command,
 )
@@ -380,13 +381,19 @@ def build_parallel_output_feedback_init(task: Task) -> Derived:
 
 
 def requires_translational(fn: str, filter_q: bool = False) -> Callable[[Task], None]:
-    """nv >= 3 (J_A of full row rank 3 possible); with ``filter_q`` and nv > 3, nq = nv (the
-    joint filter of the output-feedback null-space damping runs on q)."""
+    """nv >= 3, and 3 on the frame's own chain (J_A of full row rank 3 possible); with
+    ``filter_q`` and nv > 3, nq = nv (the joint filter of the output-feedback null-space
+    damping runs on q)."""
     def requires(task: Task) -> None:
         nv, nq = task.robot.nv, task.robot.nq
         if nv < M_TASK:
             raise TaskError(f"{task.functions_field}: '{fn}' needs nv >= 3 joints for the "
                             f"translational task (m = 3); the robot has nv = {nv}")
+        moving = frame_dofs(task.robot)
+        if moving < M_TASK:
+            raise TaskError(f"{task.functions_field}: '{fn}' needs 3 degrees of freedom "
+                            f"moving the operational frame '{task.robot.frame}' (J_A of rank "
+                            f"3); {moving} of the robot's nv = {nv} move it")
         if filter_q and nv > M_TASK and nq != nv:
             raise TaskError(f"{task.functions_field}: '{fn}' filters q for the null-space "
                             f"damping and needs nq = nv (no continuous joint); nq = {nq}")
