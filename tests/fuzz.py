@@ -12,7 +12,8 @@ checks the contract on every row:
 - status 0 or a positive (degraded) status: every output finite;
 - a negative status (refused): every output zero, except the ports the contract lists as kept
   on a refusal (``REFUSAL_KEEPS``: the safe fallback torque), which stay finite;
-- an accepted torque command (a port with the check ``saturate``) within its effort limits;
+- an accepted torque command (a port with the check ``saturate``) within its effort limits
+  (with a ``limit_offset``, gravity_in_torque = false: the total with g), tau_safe too;
 - a status the contract does not define never appears.
 
 Input classes (per port, from the manifest's checks): ``valid`` (what the status tests accept:
@@ -474,14 +475,25 @@ def run(task_dir: Path, fn: str, kind: str, count: int, build_dir: Path,
         failures.append(f"{not_zero.sum()} refused calls with a nonzero output")
     if (refused[:, None] & ~np.isfinite(out[:, kept])).any():
         failures.append("a refused call with a non-finite kept output")
-    for p, a in zip(fn_out, offsets, strict=False):
+    columns = {p.name: out[:, a:a + p.size] for p, a in zip(fn_out, offsets, strict=False)}
+    entries = {e["name"]: e for e in spec["outputs"]}
+    for p in fn_out:
         effort = _effort(p)
         if effort is None:
             continue
-        over = accepted & (np.abs(out[:, a:a + p.size]) > effort * (1 + 1e-12)).any(axis=1)
+        # gravity_in_torque = false: the limits bound the total with the gravity the robot adds
+        offset_name = entries[p.name].get("limit_offset")
+        offset = columns[offset_name] if offset_name else 0.0
+        over = accepted & (np.abs(columns[p.name] + offset) > effort * (1 + 1e-12)).any(axis=1)
         if over.any():
             failures.append(f"{over.sum()} accepted calls with '{p.name}' beyond its effort "
                             "limits")
+        # tau_safe likewise (a refusal zeroes g: there tau_safe alone only without an offset)
+        rows = accepted if offset_name else np.ones(len(status), bool)
+        safe = columns.get("tau_safe")
+        if safe is not None and (rows & (np.abs(safe + offset) > effort * (1 + 1e-12)).any(
+                axis=1)).any():
+            failures.append("'tau_safe' beyond the effort limits")
     values, counts = np.unique(status, return_counts=True)
     return Result(task_dir.name, fn, kind, count,
                   {int(v): int(c) for v, c in zip(values, counts, strict=True)}, failures)

@@ -15,7 +15,8 @@ import pytest
 from hybridgen.runtime.core.contract import STATUS_BY_LABEL
 
 ROOT = Path(__file__).resolve().parents[1]
-SLICE = ("panda_rod", "panda_push", "ur5_sphere", "hand_pen", "ur5_crank")
+SLICE = ("panda_rod", "panda_push", "ur5_sphere", "hand_pen", "ur5_crank",
+         "panda_rod_franka")  # gravity_in_torque = false: the total tau + g is bounded
 ROWS = 400
 
 
