@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -339,3 +340,58 @@ def test_a_joint_without_a_limit_tag_generates(tmp_path):
     assert "INFINITY, INFINITY, INFINITY, INFINITY}" in (folder / "nolimit.c").read_text()
     out = load(folder)["dynamics"](q=np.array([0.3, 1.0, 0.0]), q_dot=np.zeros(2))
     assert np.isfinite(out["M"]).all()
+
+
+def test_odd_arm_matches_pinocchio_on_the_raw_urdf():
+    """tasks/odd_arm.toml (an off-origin base, a rotated fixed joint mid-chain, axes -z, 0 2 0,
+    1 1 0 and -y, a prismatic joint along -x, a continuous joint, a 1e-6 kg link beside one
+    of 50-80 kg m^2): every generated function against a Pinocchio model built from the URDF
+    directly (buildModelFromUrdf, not hybridgen's loader) on 200 seeded states; and q + 2 pi k
+    on every revolute joint leaves the outputs unchanged. Measured: M 6.1e-16, h 1.1e-15,
+    J_dot q_dot 3.4e-15, Y 7.1e-16, C q_dot 4.5e-15, wrapped 5.2e-15 (relative)."""
+    root = Path(__file__).resolve().parents[1]
+    model = pin.buildModelFromUrdf(str(root / "tasks" / "robots" / "odd_arm.urdf"))
+    data, fid = model.createData(), model.getFrameId("tool")
+    module = load(root / "generated" / "odd_arm")
+    rng = np.random.default_rng(3)
+    worst: dict[str, float] = {}
+
+    def record(key: str, ours: np.ndarray, theirs: np.ndarray) -> None:
+        worst[key] = max(worst.get(key, 0.0),
+                         float(np.linalg.norm(ours - theirs) / max(np.linalg.norm(theirs), 1.0)))
+
+    for _ in range(200):
+        angles = rng.uniform(-np.pi, np.pi, 6)
+        q = np.array([*angles[:2], rng.uniform(-0.1, 0.2), angles[3], np.cos(angles[4]),
+                      np.sin(angles[4]), angles[5]])
+        v, a = rng.standard_normal(6), rng.standard_normal(6)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        oMf = data.oMf[fid].homogeneous.copy()
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        Jdqd = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED) @ v
+        dyn = module["dynamics"](q=q, q_dot=v)
+        for key, ref in (("M", M), ("h", pin.nonLinearEffects(model, data, q, v)),
+                         ("g", pin.computeGeneralizedGravity(model, data, q)), ("oMf", oMf),
+                         ("J", J), ("J_dot_q_dot", Jdqd)):
+            record(key, dyn[key], ref)
+        record("tau", module["inverse_dynamics"](q=q, q_dot=v, q_ddot=a)["tau"],
+               pin.rnea(model, data, q, v, a))
+        record("Y", module["regressor"](q=q, q_dot=v, q_ddot=a)["Y"],
+               pin.computeJointTorqueRegressor(model, data, q, v, a))
+        cor = module["coriolis"](q=q, q_dot=v)
+        record("C q_dot", cor["C"] @ v, pin.computeCoriolisMatrix(model, data, q, v) @ v)
+        record("M_dot - C - C^T", cor["M_dot"] - cor["C"] - cor["C"].T, np.zeros((6, 6)))
+        pose = module["euler_pose"](q=q)
+        record("R(X)", pin.rpy.rpyToMatrix(pose["X"][3:]), oMf[:3, :3])
+        record("P J_A", pose["P"] @ pose["J_A"], J)
+        wrapped = q.copy()
+        wrapped[[0, 1, 3, 6]] += 2 * np.pi * rng.integers(-3, 4, 4)
+        again = module["dynamics"](q=wrapped, q_dot=v)
+        for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
+            record("wrapped", again[key], dyn[key])
+        assert module["dynamics"].last_status == 0
+    assert max(worst.values()) <= 1e-12, worst

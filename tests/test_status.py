@@ -876,6 +876,8 @@ NO_OVERFLOW = {
     ("cartesian3_peg", "surface_dynamics"),
     ("double_pendulum", "coriolis"), ("panda", "coriolis"), ("ur5", "coriolis"),  # linear in q_dot
     ("panda", "euler_pose"), ("ur5", "euler_pose"),  # q enters through sin and cos only
+    # odd_arm: q (with a continuous pair) is not scaled (unit_pairs), q_dot enters linearly
+    ("odd_arm", "coriolis"), ("odd_arm", "euler_pose"),
     ("hand_pen", "grasp"),
     ("panda_push", "contact"),
     ("panda_rod_franka", "payload"),  # q enters through sin and cos only
