@@ -347,8 +347,9 @@ def test_odd_arm_matches_pinocchio_on_the_raw_urdf():
     1 1 0 and -y, a prismatic joint along -x, a continuous joint, a 1e-6 kg link beside one
     of 50-80 kg m^2): every generated function against a Pinocchio model built from the URDF
     directly (buildModelFromUrdf, not hybridgen's loader) on 200 seeded states; and q + 2 pi k
-    on every revolute joint leaves the outputs unchanged. Measured: M 6.1e-16, h 1.1e-15,
-    J_dot q_dot 3.4e-15, Y 7.1e-16, C q_dot 4.5e-15, wrapped 5.2e-15 (relative)."""
+    on every revolute joint leaves the outputs unchanged. Measured (relative, or absolute
+    below 1): M 7.5e-16, h 1.9e-15, J_dot q_dot 1.7e-15, Y 6.8e-16, C q_dot 6.0e-15,
+    M_dot - 2C skew 1.5e-14, R(X) 9.3e-15, wrapped 7.6e-15."""
     root = Path(__file__).resolve().parents[1]
     model = pin.buildModelFromUrdf(str(root / "tasks" / "robots" / "odd_arm.urdf"))
     data, fid = model.createData(), model.getFrameId("tool")
