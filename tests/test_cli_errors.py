@@ -153,3 +153,15 @@ def test_a_reader_that_leaves_early_gets_no_traceback(tmp_path, monkeypatch, cap
     finally:
         os.close(fd)
     assert capsys.readouterr().err == ""
+
+
+def test_a_compiler_that_fails_is_one_line(tmp_path):
+    """codegen compiles the C once (its stack use): a C compiler that fails (CC=false here; a
+    hold-out URDF's joint table once did not compile) is one line naming the task, exit 2,
+    and --out holds no partial task folder (it printed a BuildError traceback)."""
+    proc = subprocess.run([sys.executable, "-m", "hybridgen", "codegen", SMALL_TASK, "--out",
+                           tmp_path], cwd=ROOT, capture_output=True, text=True, check=False,
+                          env={**os.environ, "CC": "false"})
+    assert_user_error(proc, "hybridgen codegen: error: task 'double_pendulum': stack-usage "
+                      "build of")
+    assert not (tmp_path / "double_pendulum").exists()

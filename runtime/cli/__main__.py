@@ -184,6 +184,7 @@ def _codegen(args: argparse.Namespace) -> int:
     from hybridgen.derive.package import write_cmake_package
     from hybridgen.derive.schemes import check_task
     from hybridgen.derive.task import TaskError, task_from_urdf
+    from hybridgen.runtime.core.build import BuildError
 
     if args.list_functions:
         return _list_functions()
@@ -229,6 +230,11 @@ def _codegen(args: argparse.Namespace) -> int:
         start = time.perf_counter()
         try:
             folder = generate(task, Path(args.out) / task.name)
+        except BuildError as exc:  # codegen compiles the C once (its stack use): no compiler,
+            # or a C compiler that refuses it; nothing is written to --out
+            print(f"hybridgen codegen: error: task '{task.name}': {_one_line(exc)}",
+                  file=sys.stderr)
+            return 2
         except OSError as exc:
             print(f"hybridgen codegen: error: --out {args.out}: cannot write "
                   f"{exc.filename or Path(args.out) / task.name} ({exc.strerror or exc})",
