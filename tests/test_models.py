@@ -2,11 +2,17 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
+from hybridgen.derive.codegen import generate
 from hybridgen.derive.models import ModelError, build_robot, example_robot_urdf, load_urdf
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import load
 
 from reference import PANDA_FINGERS, URDF_CHAIN
 
@@ -165,7 +171,8 @@ def _chain_urdf(l1: str = '<mass value="1.0"/><inertia ixx="0.01" iyy="0.02" izz
                 l2: str = '<mass value="0.5"/><inertia ixx="0.004" iyy="0.004" izz="0.002"/>',
                 base: str = "", axis1: str = "0 0 1", origin1: str = "0 0 0.1",
                 j2: str = 'type="revolute"><axis xyz="0 1 0"/>',
-                j2_origin: str = "0.3 0 0", extra: str = "") -> str:
+                j2_origin: str = "0.3 0 0", extra: str = "",
+                limit2: str = '<limit lower="-2" upper="2" effort="10" velocity="2"/>') -> str:
     """A two-link arm: base -j1 (revolute, axis1)-> l1 -j2-> l2 -fixed-> tip. Each argument
     replaces one field, so each test breaks exactly one thing."""
     limit = '<limit lower="-2" upper="2" effort="10" velocity="2"/>'
@@ -178,7 +185,7 @@ def _chain_urdf(l1: str = '<mass value="1.0"/><inertia ixx="0.01" iyy="0.02" izz
   <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
     <origin xyz="{origin1}"/><axis xyz="{axis1}"/>{limit}</joint>
   <joint name="j2" {j2}<parent link="l1"/><child link="l2"/>
-    <origin xyz="{j2_origin}"/>{limit}</joint>
+    <origin xyz="{j2_origin}"/>{limit2}</joint>
   <joint name="tip_joint" type="fixed"><parent link="l2"/><child link="tip"/>
     <origin xyz="0.2 0 0"/></joint>{extra}
 </robot>
@@ -219,6 +226,10 @@ def test_valid_chain_loads(tmp_path):
         ({"axis1": "0 nan 1"}, "joint 'j1' axis: 'xyz' must be finite"),
         ({"axis1": "0 1"}, "joint 'j1' axis: 'xyz' must be 3 number"),
         ({"origin1": "0 0 inf"}, "joint 'j1' origin: 'xyz' must be finite"),
+        ({"limit2": '<limit lower="1.8" upper="-1.8" effort="10" velocity="2"/>'},
+         r"joint 'j2' limit: lower 1.8 > upper -1.8 \(swapped\?\)"),
+        ({"limit2": '<limit lower="-1" upper="nan" effort="10" velocity="2"/>'},
+         "joint 'j2' limit: 'upper' must be finite"),
         # l2 massless: j2 carries nothing, M_22 = 0 at every configuration.
         ({"l2": '<mass value="0"/><inertia ixx="0" iyy="0" izz="0"/>'},
          "joint 'j2' moves no inertia .*links l2, tip"),
@@ -230,7 +241,8 @@ def test_valid_chain_loads(tmp_path):
     ],
     ids=["negative_mass", "nan_mass", "inf_mass", "mass_not_a_number", "mass_missing",
          "negative_moment", "indefinite", "nan_inertia",
-         "zero_axis", "nan_axis", "short_axis", "inf_origin", "massless_moving_body",
+         "zero_axis", "nan_axis", "short_axis", "inf_origin", "swapped_limits", "nan_limit",
+         "massless_moving_body",
          "singular_M"],
 )
 def test_unphysical_urdf_is_refused(tmp_path, kwargs, message):
@@ -309,3 +321,78 @@ def test_a_name_shared_by_a_link_and_a_joint_means_the_link(robot, frame, rename
     assert r.model.names[fr.parentJoint] == parent
     assert r.model.getFrameId(frame) == r.frame_id  # every plant's lookup by name
     assert [f.name for f in r.model.frames].count(renamed) == 1
+
+
+def test_a_joint_without_a_limit_tag_generates(tmp_path):
+    """A continuous joint with no <limit> tag (URDF allows it): Pinocchio holds infinite
+    velocity and effort limits, which the C joint table printed as `inf` (an undeclared
+    identifier: codegen died in its stack-usage build, a hold-out URDF); now no limit (None in
+    the manifest, INFINITY in C), and the code compiles, loads and runs."""
+    (tmp_path / "arm.urdf").write_text(
+        _chain_urdf(j2='type="continuous"><axis xyz="0 1 0"/>', limit2=""))
+    (tmp_path / "arm.toml").write_text('name = "nolimit"\n[robot]\nurdf = "arm.urdf"\n'
+                                       'frame = "tip"\n[codegen]\nfunctions = ["dynamics"]\n')
+    generate(load_task(tmp_path / "arm.toml"), tmp_path / "gen" / "nolimit")
+    folder = tmp_path / "gen" / "nolimit"
+    joints = json.loads((folder / "manifest.json").read_text())["robot"]["joints"]
+    assert joints[1]["kind"] == "continuous"
+    assert joints[1]["limits"] == {"lower": None, "upper": None, "velocity": None, "effort": None}
+    assert "INFINITY, INFINITY, INFINITY, INFINITY}" in (folder / "nolimit.c").read_text()
+    out = load(folder)["dynamics"](q=np.array([0.3, 1.0, 0.0]), q_dot=np.zeros(2))
+    assert np.isfinite(out["M"]).all()
+
+
+def test_odd_arm_matches_pinocchio_on_the_raw_urdf():
+    """tasks/odd_arm.toml (an off-origin base, a rotated fixed joint mid-chain, axes -z, 0 2 0,
+    1 1 0 and -y, a prismatic joint along -x, a continuous joint, a 1e-6 kg link beside one
+    of 50-80 kg m^2): every generated function against a Pinocchio model built from the URDF
+    directly (buildModelFromUrdf, not hybridgen's loader) on 200 seeded states; and q + 2 pi k
+    on every revolute joint leaves the outputs unchanged. Measured (relative, or absolute
+    below 1): M 7.5e-16, h 1.9e-15, J_dot q_dot 1.7e-15, Y 6.8e-16, C q_dot 6.0e-15,
+    M_dot - 2C skew 1.5e-14, R(X) 9.3e-15, wrapped 7.6e-15."""
+    root = Path(__file__).resolve().parents[1]
+    model = pin.buildModelFromUrdf(str(root / "tasks" / "robots" / "odd_arm.urdf"))
+    data, fid = model.createData(), model.getFrameId("tool")
+    module = load(root / "generated" / "odd_arm")
+    rng = np.random.default_rng(3)
+    worst: dict[str, float] = {}
+
+    def record(key: str, ours: np.ndarray, theirs: np.ndarray) -> None:
+        worst[key] = max(worst.get(key, 0.0),
+                         float(np.linalg.norm(ours - theirs) / max(np.linalg.norm(theirs), 1.0)))
+
+    for _ in range(200):
+        angles = rng.uniform(-np.pi, np.pi, 6)
+        q = np.array([*angles[:2], rng.uniform(-0.1, 0.2), angles[3], np.cos(angles[4]),
+                      np.sin(angles[4]), angles[5]])
+        v, a = rng.standard_normal(6), rng.standard_normal(6)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        pin.computeJointJacobians(model, data, q)
+        pin.updateFramePlacements(model, data)
+        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        oMf = data.oMf[fid].homogeneous.copy()
+        pin.computeJointJacobiansTimeVariation(model, data, q, v)
+        Jdqd = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED) @ v
+        dyn = module["dynamics"](q=q, q_dot=v)
+        for key, ref in (("M", M), ("h", pin.nonLinearEffects(model, data, q, v)),
+                         ("g", pin.computeGeneralizedGravity(model, data, q)), ("oMf", oMf),
+                         ("J", J), ("J_dot_q_dot", Jdqd)):
+            record(key, dyn[key], ref)
+        record("tau", module["inverse_dynamics"](q=q, q_dot=v, q_ddot=a)["tau"],
+               pin.rnea(model, data, q, v, a))
+        record("Y", module["regressor"](q=q, q_dot=v, q_ddot=a)["Y"],
+               pin.computeJointTorqueRegressor(model, data, q, v, a))
+        cor = module["coriolis"](q=q, q_dot=v)
+        record("C q_dot", cor["C"] @ v, pin.computeCoriolisMatrix(model, data, q, v) @ v)
+        record("M_dot - C - C^T", cor["M_dot"] - cor["C"] - cor["C"].T, np.zeros((6, 6)))
+        pose = module["euler_pose"](q=q)
+        record("R(X)", pin.rpy.rpyToMatrix(pose["X"][3:]), oMf[:3, :3])
+        record("P J_A", pose["P"] @ pose["J_A"], J)
+        wrapped = q.copy()
+        wrapped[[0, 1, 3, 6]] += 2 * np.pi * rng.integers(-3, 4, 4)
+        again = module["dynamics"](q=wrapped, q_dot=v)
+        for key in ("M", "h", "g", "oMf", "J", "J_dot_q_dot"):
+            record("wrapped", again[key], dyn[key])
+        assert module["dynamics"].last_status == 0
+    assert max(worst.values()) <= 1e-12, worst

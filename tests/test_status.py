@@ -236,18 +236,24 @@ def assert_refused(status: np.ndarray, out: np.ndarray, label: str,
 def assert_safe_torque(fn: GeneratedFunction, samples: list[dict[str, np.ndarray]],
                        tau_safe: np.ndarray) -> None:
     """tau_safe of refused samples: zero where q or q_dot is not finite, else finite, within
-    the effort limits, and equal to the kernel's own tau_safe at that (q, q_dot) (the same
+    the effort limits (tau_safe + g where the robot adds g: gravity_in_torque = false, g from
+    the kernel), and equal to the kernel's own tau_safe at that (q, q_dot) (the same
     expression, here from a valid sample with the state replaced)."""
-    limits = np.array([np.inf if x is None else x
-                       for x in next(p for p in fn.spec["outputs"]
-                                     if "saturate" in p["checks"])["limits"]])
+    spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
+    limits = np.array([np.inf if x is None else x for x in spec["limits"]])
     base = valid_inputs(fn)[0]
     for values, safe in zip(samples, tau_safe, strict=True):
         q, q_dot = np.asarray(values["q"], float), np.asarray(values["q_dot"], float)
         if not (q_valid(fn.task, q) and np.isfinite(q_dot).all()):
             assert not safe.any(), safe
             continue
-        assert np.isfinite(safe).all() and (np.abs(safe) <= limits).all(), safe
+        offset = 0.0
+        if spec.get("limit_offset"):
+            state = {k: np.asarray(v, float) for k, v in {**base, "q": q, "q_dot": q_dot}.items()}
+            offset = np.asarray(_kernel(fn.task, fn.name)(**state)[spec["limit_offset"]],
+                                float).reshape(-1)
+        assert np.isfinite(safe).all() and (np.abs(safe + offset) <= limits * (1 + 1e-15)).all(), \
+            safe
         try:
             expected = fn(**{**base, "q": q, "q_dot": q_dot})["tau_safe"]
         except (StatusError, InputError) as err:  # the state refused with base's other inputs
@@ -759,8 +765,8 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
     """An input scaled up until the law asks for more than the effort limits -> SATURATED
     (+3), tau = clip(tau_unsaturated, -limit, limit) entry by entry (with a limit_offset o, the
     gravity the robot adds: the total tau + o within the limits, tau = clip(tau_unsaturated,
-    -limit - o, limit - o)), at least one entry at its limit, the other outputs kept and no
-    exception (both call paths)."""
+    -limit - o, limit - o); with a torque_rate_limit r, first clipped to tau_prev +- r dt), at
+    least one entry at its limit, the other outputs kept and no exception (both call paths)."""
     fn = function(task, fn_name)
     spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
     limits = np.array([np.inf if x is None else x for x in spec["limits"]])
@@ -780,8 +786,14 @@ def test_saturated_torque_is_clipped_with_the_law_kept(task, fn_name):
                         or np.array_equal(tau, law)):
                     continue
                 offset = out[spec["limit_offset"]] if "limit_offset" in spec else 0.0
-                assert np.array_equal(tau, np.clip(law, -limits - offset, limits - offset))
-                assert (np.abs(law + offset) > limits).any()
+                expected, fast = law, False
+                if spec.get("rate_limit") is not None:  # tau_prev +- rate dt first
+                    step = spec["rate_limit"] * np.asarray(scaled["dt"]).item()
+                    prev = np.asarray(scaled["tau_prev"], float)
+                    expected = np.clip(law, prev - step, prev + step)
+                    fast = bool((np.abs(law - prev) > step).any())
+                assert np.array_equal(tau, np.clip(expected, -limits - offset, limits - offset))
+                assert fast or (np.abs(law + offset) > limits).any()
                 assert (np.abs(tau + offset) <= limits * (1 + 1e-15)).all()
                 status, _ = c_batch(task, fn, [scaled])
                 assert status.tolist() == [fn.last_status]
@@ -841,12 +853,32 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         # wins over NOT_CONVERGED (the contract's degraded_order); the flag stays 0 under it
         hiding = [c for c in _accepted(fn) if c > CODE["NOT_CONVERGED"]]
         assert np.isin(status, [CODE["NOT_CONVERGED"]] + hiding).all(), status
-        assert (status == CODE["NOT_CONVERGED"]).any(), status
+        # a sample whose torque the wrapper clipped is SATURATED; one within the limits shows
+        # NOT_CONVERGED (a law may saturate on every sample: odd_crank's tick_003_motion, a
+        # scratch task of the hold-out pass, 32 of 32 on seeds 0-7, its link of 50 kg m^2 on
+        # joints limited to 15-60 N m)
+        clipped = _wrapper_clipped(fn, out)
+        assert (status[clipped] == CODE["SATURATED"]).all(), (status, clipped)
+        if not clipped.all():
+            assert (status[~clipped] == CODE["NOT_CONVERGED"]).any(), (status, clipped)
         flag = next(p for p in fn.outputs if "converged" in p.checks)
         assert not out[:, flag.offset : flag.offset + flag.size].any()
         assert np.isfinite(out).all() and (out != FILL).any()
-        fn(**samples[int(np.argmax(status == CODE["NOT_CONVERGED"]))])
-        assert fn.last_status == CODE["NOT_CONVERGED"]
+        shown = status == CODE["NOT_CONVERGED"]
+        fn(**samples[int(np.argmax(shown))])
+        assert fn.last_status == (CODE["NOT_CONVERGED"] if shown.any() else CODE["SATURATED"])
+
+
+def _wrapper_clipped(fn: GeneratedFunction, out: np.ndarray) -> np.ndarray:
+    """Per row of flat C outputs: whether the torque command differs from tau_unsaturated (the
+    wrapper clipped it); all False for a function without a torque command."""
+    if not _has_saturate(fn.spec):
+        return np.zeros(len(out), dtype=bool)
+    ports = {p.name: p for p in fn.outputs}
+    tau = ports[next(p["name"] for p in fn.spec["outputs"] if "saturate" in p["checks"])]
+    law = ports["tau_unsaturated"]
+    return (out[:, tau.offset : tau.offset + tau.size]
+            != out[:, law.offset : law.offset + law.size]).any(axis=1)
 
 
 # (task, function) of the committed tasks (tasks/) whose outputs stay finite when any one
@@ -858,6 +890,8 @@ NO_OVERFLOW = {
     ("cartesian3_peg", "surface_dynamics"),
     ("double_pendulum", "coriolis"), ("panda", "coriolis"), ("ur5", "coriolis"),  # linear in q_dot
     ("panda", "euler_pose"), ("ur5", "euler_pose"),  # q enters through sin and cos only
+    # odd_arm: q (with a continuous pair) is not scaled (unit_pairs), q_dot enters linearly
+    ("odd_arm", "coriolis"), ("odd_arm", "euler_pose"),
     ("hand_pen", "grasp"),
     ("panda_push", "contact"),
     ("panda_rod_franka", "payload"),  # q enters through sin and cos only
