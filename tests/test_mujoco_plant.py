@@ -51,6 +51,26 @@ def test_mass_matrix_bias_and_jacobian_equal_the_generated_dynamics(panda_plane)
     assert max(worst.values()) < 1e-12, worst
 
 
+def test_after_a_step_pose_jacobian_and_dynamics_are_of_the_current_q(panda_plane):
+    """mj_step leaves the poses of its forward pass, one 0.5 ms substep behind qpos (2.3e-4 m
+    here before the fix): after 50 ticks from a moving start, the frame's pose, J, M and h
+    equal the generated dynamics at the plant's current (q, v) to 1e-12 relative; the
+    sensed J (the contacts' instant) is the one of the state before the last substep."""
+    task, module = panda_plane
+    plant = mc.plant_for(task, None)
+    plant.set_state(State(mc.Q0, np.full(7, 0.3)))
+    for _ in range(50):
+        plant.step(np.zeros(7))
+    x = plant.state()
+    d = module["dynamics"](q=x.q, q_dot=x.v)
+    R, p = plant.placement()
+    for name, ours, ref in (("p", p, d["oMf"][:3, 3]), ("R", R, d["oMf"][:3, :3]),
+                            ("J", plant.jacobian(), d["J"]), ("M", plant.mass_matrix(), d["M"]),
+                            ("h", plant.bias(), d["h"])):
+        assert np.abs(ours - ref).max() < 1e-12 * np.abs(ref).max(), name
+    assert np.abs(plant.sensed_jacobian() - d["J"]).max() > 1e-6
+
+
 def test_locked_joint_sits_at_its_lock_position():
     """The Panda with its fingers locked at 3 cm: M from MuJoCo (the fixed joint's origin
     moved along its axis) equals Pinocchio's reduced model at that lock to 1e-12 relative, and

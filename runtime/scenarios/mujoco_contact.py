@@ -8,12 +8,13 @@ pad slides a 10 cm line and, after a pause, a 3 cm-diameter circle, both at 5 cm
 table (velocity blended in and out over ``BLEND`` s). 1 kHz ticks, torque held over two 0.5 ms
 MuJoCo steps. Controllers (``CONTROLLERS``):
 
-- ``generated``: the paper-000 tick of examples/embed/rod_loop.c on generated/panda_plane:
-  ``contact`` -> ``force_loop`` (Fig. 5, the MuJoCo wrench as f_meas, k_p = 0.2, k_i = 5 s^-1,
-  alpha_d = (f_d, 0, 0): 10 N along the tool's z, zero couples about its x and y; the pad's
-  nominal inertia ``PAD_INERTIA`` as Lambda_0o) ->
-  ``decoupled_control`` (21) with A = B = 1, theta_dot'_u = a_d + k_v (v_d - theta) +
-  k_p e - T_dot_beta (k_p = 400 s^-2, k_v = 40 s^-1). The approach is an operational-space
+- ``generated``: the paper-000 tick on generated/panda_plane, one fused ``tick_000_pd`` call
+  (the sequence of examples/embed/rod_loop.c): ``contact`` -> ``force_loop`` (Fig. 5, the
+  MuJoCo wrench as f_meas, k_p = 0.2, k_i = 5 s^-1, alpha_d = (f_d, 0, 0): 10 N along the
+  tool's z, zero couples about its x and y; the pad's nominal inertia ``PAD_INERTIA`` as
+  Lambda_0o) -> (24)'s PD theta_dot'_u = a_d + k_v (v_d - theta) + k_p e - T_dot_beta
+  (k_p = 400 s^-2, k_v = 40 s^-1, e = [p_d - p; log(R_d R^T)] from the tick's own pose of
+  q) -> ``decoupled_control`` (21) with A = B = 1. The approach is an operational-space
   motion law on the generated ``dynamics`` (M, h, J, J_dot q_dot).
 - ``osc``: Khatib's operational-space control from Pinocchio numerics: motion on the five
   directions other than the table normal n (the tilts included), a force PI along n with the
@@ -442,20 +443,16 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 theta = dyn["J"] @ x.v
                 tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
                            a_d + K_V * (v_d - theta) + K_P * e, zeros6, x.v)
-            else:
-                c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
-                fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
-                                          Lambda_0o=PAD_INERTIA,
-                                          alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
-                                          k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI),
-                                          dt=np.array([DT]))
-                z = fl["z_next"]
-                u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+            else:  # the fused tick: contact -> force_loop -> (24)'s PD -> (21), A = B = 1
                 try:
-                    tau = module["decoupled_control"](
-                        q=x.q, q_dot=x.v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"],
-                        Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
-                        f_c_u=fl["f_c_u"], tau_0=-TAU_0 * x.v)["tau"]
+                    out = module["tick_000_pd"](
+                        q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=PAD_INERTIA,
+                        alpha_d=np.array([f_d, 0.0, 0.0]), z=z, k_p=np.full(r, FORCE_KP),
+                        k_i=np.full(r, FORCE_KI), dt=np.array([DT]), Phi_e=zeros66,
+                        b_e=zeros6, A=eye6, B=eye6, p_d=p_d, R_d=R0, v_d=v_d, a_d=a_d,
+                        K_P_pose=np.full(6, K_P), K_V_pose=np.full(6, K_V),
+                        tau_0=-TAU_0 * x.v)
+                    z, tau = out["z_next"], out["tau"]
                 except StatusError as err:
                     tau, refusals = err.kept["tau_safe"], refusals + 1
         else:

@@ -545,7 +545,7 @@ def weld_wrench(plant: MujocoPlant, weld: int) -> tuple[np.ndarray, np.ndarray]:
                           & (d.efc_id[:d.nefc] == weld))
     efc_J = d.efc_J[:d.nefc * plant.mj.nv].reshape(d.nefc, plant.mj.nv)
     tau_c = efc_J[rows].T @ d.efc_force[rows]
-    F = -np.linalg.lstsq(plant.jacobian().T, plant._to_model(tau_c), rcond=None)[0]
+    F = -np.linalg.lstsq(plant.sensed_jacobian().T, plant._to_model(tau_c), rcond=None)[0]
     return F, tau_c
 
 

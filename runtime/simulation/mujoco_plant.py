@@ -21,6 +21,14 @@ the robot (the pad) applies to the table, the sum over the pad-table contacts of
 mj_contactForce's force (MuJoCo: the force on geom2 from geom1, along the contact frame's
 rows), LOCAL_WORLD_ALIGNED at the operational frame's origin, linear first (N, N m).
 
+Which instant each quantity is of (mj_step runs the forward pass, then integrates): after
+``step`` the poses (``placement``, ``data.xpos``/``xmat`` of every body), ``jacobian``,
+``mass_matrix`` and ``bias`` are of the current (q, v) (mj_kinematics + mj_comPos after the
+last substep; M by mj_crb, h by mj_comVel + mj_rne, on demand); the contacts, their forces
+(``wrench``, ``data.efc_*``) and ``sensed_jacobian`` are the last forward's, at the start of the
+last substep (0.5 ms earlier): what a sensor sampled then reads, taken about the frame's origin
+of that instant.
+
 Other scenes (``Scene``, e.g. 004's plate on a spring in runtime/scenarios/mujoco_scenes.py):
 a callback adds bodies, joints and geoms to the MjSpec and names the tool's geoms and the
 environment's geoms whose contacts (one with the other) make the wrench; the scene's joints
@@ -268,6 +276,15 @@ class MujocoPlant:
                                     else np.arctan2(x.q[idx_q + 1], x.q[idx_q]))
             self.data.qvel[dadr] = x.v[idx_v]
         mujoco.mj_forward(self.mj, self.data)
+        self._sense()
+
+    def _sense(self) -> None:
+        """Keep the frame's origin and J (6 x nv, MuJoCo's dof order) of the last forward pass,
+        the instant the contacts and their forces are of."""
+        self._sensed_origin = self.data.xpos[self.body_id].copy()
+        jacp, jacr = np.zeros((3, self.mj.nv)), np.zeros((3, self.mj.nv))
+        mujoco.mj_jac(self.mj, self.data, jacp, jacr, self._sensed_origin, self.body_id)
+        self._sensed_jac = np.vstack([jacp, jacr])
 
     def state(self) -> State:
         """(q, v) in the Pinocchio layout."""
@@ -287,6 +304,11 @@ class MujocoPlant:
             self.data.qfrc_applied[dadr] = tau[idx_v]
         for _ in range(self.substeps):
             mujoco.mj_step(self.mj, self.data)
+        # mj_step's poses are those of the forward pass before its integration, one substep
+        # behind qpos: keep that instant's for the sensor, then the poses of the current q
+        self._sense()
+        mujoco.mj_kinematics(self.mj, self.data)
+        mujoco.mj_comPos(self.mj, self.data)
 
     @property
     def time(self) -> float:
@@ -300,33 +322,44 @@ class MujocoPlant:
         return out
 
     def mass_matrix(self) -> np.ndarray:
-        """M (nv x nv) at the current state (mj_fullM), in the model's order."""
+        """M (nv x nv) at the current q (mj_crb, mj_fullM), in the model's order."""
+        mujoco.mj_crb(self.mj, self.data)
         M = np.zeros((self.mj.nv, self.mj.nv))
         mujoco.mj_fullM(self.mj, M, self.data.qM)
         return self._to_model(self._to_model(M).T).T
 
     def bias(self) -> np.ndarray:
-        """h = C q_dot + g (nv): MuJoCo's qfrc_bias, in the model's order."""
-        return self._to_model(self.data.qfrc_bias.copy())
+        """h = C q_dot + g (nv) at the current (q, v): MuJoCo's RNE at zero acceleration
+        (mj_comVel, mj_rne), in the model's order."""
+        mujoco.mj_comVel(self.mj, self.data)
+        h = np.zeros(self.mj.nv)
+        mujoco.mj_rne(self.mj, self.data, 0, h)
+        return self._to_model(h)
 
     def jacobian(self) -> np.ndarray:
         """J (6 x nv): the frame origin's velocity and the body's angular velocity, world
-        axes (LOCAL_WORLD_ALIGNED), from mj_jac at the body's origin."""
+        axes (LOCAL_WORLD_ALIGNED), from mj_jac at the body's origin, at the current q."""
         jacp, jacr = np.zeros((3, self.mj.nv)), np.zeros((3, self.mj.nv))
         mujoco.mj_jac(self.mj, self.data, jacp, jacr, self.data.xpos[self.body_id],
                       self.body_id)
         return self._to_model(np.vstack([jacp, jacr]))
 
+    def sensed_jacobian(self) -> np.ndarray:
+        """J (6 x nv, as ``jacobian``) at the instant of the contacts' and constraints' forces
+        (the last forward pass; module docstring): maps their generalized forces to a wrench."""
+        return self._to_model(self._sensed_jac)
+
     def placement(self) -> tuple[np.ndarray, np.ndarray]:
-        """(R, p) of the operational frame (its body) in the world."""
+        """(R, p) of the operational frame (its body) in the world, at the current q."""
         return (self.data.xmat[self.body_id].reshape(3, 3).copy(),
                 self.data.xpos[self.body_id].copy())
 
     def wrench(self) -> tuple[np.ndarray, int]:
         """(f_c, contacts): the wrench the pad (or the scene's tool geoms) applies to the table
         (or the scene's environment geoms), LWA at the frame's origin, linear first (6, N and
-        N m), and the number of contact points between the two sides."""
-        o = self.data.xpos[self.body_id]
+        N m), and the number of contact points between the two sides; the contacts of the last
+        forward pass, about the frame's origin of that instant (module docstring)."""
+        o = self._sensed_origin
         f_c = np.zeros(6)
         local = np.zeros(6)
         count = 0
