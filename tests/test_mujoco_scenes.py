@@ -319,10 +319,10 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
     with mu = 0.3 (the motion from 0.5 s, slip and contact loss): the four calls it replaced,
     contact -> contact_dynamics (Lambda_0) -> force_loop -> decoupled_control with
     A = Lambda_0, B = inv(Lambda_0) and the pose error on this tick's q (Pinocchio), give the
-    same torque and z to 1e-12 relative. MuJoCo's body pose after mj_step is that of the
-    previous substep (it lags q by 0.5 ms): the scene's former pose error, from that pose,
-    differs by more than 1e-6 m or rad at some tick, which is why the figures moved
-    (docs/mujoco.md)."""
+    same torque and z to 1e-12 relative; and the scene's own pose error (``_run``'s e, from
+    ``MujocoPlant.placement``) is the one on this tick's q to 1e-12 (m, rad): the plant's
+    poses are of the current q after a step (before, mj_step's pose lagged q by a 0.5 ms
+    substep and the two differed by up to 2.4e-4; docs/mujoco.md)."""
     import pinocchio as pin
 
     from hybridgen.runtime.scenarios.common import pose_error
@@ -351,7 +351,7 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
     assert ms.rod(module, task, "generated", 0.3, False, 0.8).figures["refusals"] == 0
     model, data = task.robot.model, task.robot.model.createData()
     zeros6, zeros66, z = np.zeros(6), np.zeros((6, 6)), np.zeros(2)
-    worst, stale = 0.0, 0.0
+    worst, lag = 0.0, 0.0
     for x, f_meas, s, e_mujoco, tau in ticks:
         c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
         geometry = {"N": c["N"], "T": c["T"], "T_dot_beta": c["T_dot_beta"]}
@@ -368,11 +368,11 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
             B=np.linalg.inv(L0), theta_dot_prime_u=u, f_c_u=fl["f_c_u"],
             tau_0=-TAU_0 * x.v)["tau"]
         worst = max(worst, rel_err(tau, ref))
-        stale = max(stale, float(np.abs(e_mujoco - e).max()))
+        lag = max(lag, float(np.abs(e_mujoco - e).max()))
         z = fl["z_next"]
     assert len(ticks) == 800
     assert worst < 1e-12, worst
-    assert stale > 1e-6, stale
+    assert lag < 1e-12, lag
 
 
 def test_sphere_bad_input(ur5_sphere, panda_push):
