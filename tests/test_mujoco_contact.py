@@ -141,13 +141,14 @@ def test_real_contact_tick_keeps_the_tool_flat(panda_plane, scene, force_margin)
     on the Menagerie Panda's joint armature and damping (a model mismatch): the whole horizon
     slid, the tilt below 0.2 degrees (measured <= 0.03), the mean path error no worse than the
     better of the OSC and impedance baselines in the same run and the 20 ms-mean force error
-    no worse than force_margin times theirs (measured over this horizon: mu = 0.3 0.556 N,
-    0.61 mm against the impedance's 0.611 N, 1.15 mm; mu = 1 1.41 N, 1.95 mm against the
-    OSC's 1.58 N and the impedance's 2.91 mm; the Menagerie's 0.60 N, 0.82 mm against the
+    no worse than force_margin times theirs (measured over this horizon: mu = 0.3 0.573 N,
+    0.61 mm against the impedance's 0.698 N, 1.16 mm; mu = 1 1.51 N, 1.95 mm against the
+    OSC's 1.57 N and the impedance's 2.92 mm; the Menagerie's 0.63 N, 0.83 mm against the
     impedance's 0.72 N, 1.49 mm). On the stiff contact, whose force error is the pad's
     friction-driven hop (79 % of the ticks without a contact point, every controller), this
-    horizon gives 2.185 against the OSC's 2.178 N (the full slide 1.85 against 2.19 N:
-    docs/real-contact.md), hence 1.05 there."""
+    horizon gives 2.42 against the OSC's 2.57 N (the full slide 2.07 against 2.14 N:
+    docs/real-contact.md); 1.05 there, set when it gave 2.185 against 2.178 N with the
+    plant's poses a substep behind q, is kept for the hop's chaos."""
     real = _run(panda_plane, "real", scene)
     baselines = [_run(panda_plane, c, scene) for c in ("osc", "impedance")]
     assert real["slide_time"] == pytest.approx(0.8, abs=2e-3) and real["refusals"] == 0, real
@@ -351,3 +352,41 @@ def test_the_oscs_mu1_force_figure_comes_with_a_slower_slip(panda_plane):
     assert osc["slip_speed_mean"] < 0.6 * real["slip_speed_mean"], (osc, real)
     assert osc["path_error_mean"] > 4 * real["path_error_mean"], (osc, real)
     assert real["slip_speed_mean"] > 0.85 * reference, real
+
+
+def test_generated_fused_tick_is_the_three_calls(panda_plane):
+    """The scene's ``generated`` controller, one tick_000_pd call, is the law it replaced:
+    contact -> force_loop (PAD_INERTIA, 0.2, 5 s^-1) -> decoupled_control (21) with A = B = 1
+    and theta_dot'_u = a_d + K_V (v_d - theta) + K_P e - T_dot_beta, e = [p_d - p;
+    log3(R_d R^T)] on the generated pose of q: tau and z_next to 1e-12 relative on 10 seeded
+    states near the start pose (measured 5e-16)."""
+    import pinocchio as pin
+
+    task, module = panda_plane
+    rng = np.random.default_rng(446)
+    z6, z66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
+    gains = {"k_p": np.full(3, mc.FORCE_KP), "k_i": np.full(3, mc.FORCE_KI),
+             "dt": np.array([mc.DT])}
+    for _ in range(10):
+        q, v = mc.Q0 + rng.uniform(-0.1, 0.1, 7), rng.uniform(-0.5, 0.5, 7)
+        oMf = module["dynamics"](q=q, q_dot=v)["oMf"]
+        R_d = pin.exp3(rng.normal(size=3) * 0.02) @ oMf[:3, :3]
+        p_d = oMf[:3, 3] + rng.normal(size=3) * 1e-3
+        v_d, a_d = rng.normal(size=6) * 0.05, rng.normal(size=6) * 0.1
+        f_meas, z = rng.normal(size=6), rng.normal(size=3) * 0.1
+        alpha_d = np.array([10.0, 0.0, 0.0])
+        e = np.concatenate([p_d - oMf[:3, 3], pin.log3(R_d @ oMf[:3, :3].T)])
+        c = module["contact"](q=q, q_dot=v, v_e=z6)
+        fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"],
+                                  Lambda_0o=mc.PAD_INERTIA, alpha_d=alpha_d, z=z, **gains)
+        u = a_d + mc.K_V * (v_d - c["theta"]) + mc.K_P * e - c["T_dot_beta"]
+        tau = module["decoupled_control"](
+            q=q, q_dot=v, N=c["N"], T=c["T"], T_dot_beta=c["T_dot_beta"], Phi_e=z66, b_e=z6,
+            A=eye6, B=eye6, theta_dot_prime_u=u, f_c_u=fl["f_c_u"], tau_0=-mc.TAU_0 * v)["tau"]
+        out = module["tick_000_pd"](
+            q=q, q_dot=v, v_e=z6, f_meas=f_meas, Lambda_0o=mc.PAD_INERTIA, alpha_d=alpha_d,
+            z=z, **gains, Phi_e=z66, b_e=z6, A=eye6, B=eye6, p_d=p_d, R_d=R_d, v_d=v_d,
+            a_d=a_d, K_P_pose=np.full(6, mc.K_P), K_V_pose=np.full(6, mc.K_V),
+            tau_0=-mc.TAU_0 * v)
+        assert np.abs(out["tau"] - tau).max() < 1e-12 * np.abs(tau).max()
+        assert np.abs(out["z_next"] - fl["z_next"]).max() < 1e-12
