@@ -83,9 +83,14 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # The normal column's damping is the OSC's, Lambda_nn k_v (R1, "The normal damping"):
 # d_n = K_V m_n, m_n = 1 / Phi_11 the effective mass along N's force column (Phi = N^T
 # Lambda_0^-1 N from the tick's own Lambda_0), so the normal velocity decays at K_V like the
-# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts keep REAL_D_TILT
-# (phi d dt = 1.2 at the start pose).
+# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts keep REAL_D_TILT and REAL_K
+# (the Panda's: phi d dt = 1.2 at the start pose) where they fit the sampled region, and both
+# scaled by one factor where the wrist is lighter (``real_gains``: REAL_SPAN).
 REAL_D_TILT = 40.0  # N m s/rad
+# The largest dt max_i sum_j sqrt(d_i d_j) |Phi_ij| ``real_gains`` allows (tick_000_real's
+# damping region ends at 2; the Panda's start pose: 1.26). REAL_D_TILT on a UR10 or a Kinova
+# wrist gave 6.6 and 51: every tick refused.
+REAL_SPAN = 1.5
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
 REAL_K_T = 1.0
@@ -102,13 +107,45 @@ LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
 COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
 
 
-def real_damping(N: np.ndarray, Lambda_0: np.ndarray) -> np.ndarray:
-    """d_f (3: N s/m, N m s/rad, N m s/rad) of ``real``: K_V m_n on N's force column, m_n =
-    1 / (N_1^T Lambda_0^-1 N_1) (kg), and REAL_D_TILT on the two tilts (docs/real-contact.md,
-    R1)."""
-    N_1 = N[:, 0]
-    return np.array([K_V / float(N_1 @ np.linalg.solve(Lambda_0, N_1)), REAL_D_TILT,
-                     REAL_D_TILT])
+def span_scale(W: np.ndarray, d: np.ndarray, scaled: np.ndarray, span: float) -> float:
+    """The largest c in (0, 1] with dt max_i sum_j sqrt(d'_i d'_j) |W_ij| <= span, d' = d with
+    the ``scaled`` entries times c (W: n x n inverse inertia, 1/kg or 1/(kg m^2); d: n
+    dampings): a Gershgorin bound on the explicit sampled damping's dt W d (stable below 2).
+    Row i is a polynomial in sqrt(c) with nonnegative coefficients, solved per row."""
+    t = scaled.astype(int)
+    x = 1.0
+    for i in range(d.size):
+        a = np.zeros(3)
+        for j in range(d.size):
+            a[t[i] + t[j]] += DT * np.sqrt(d[i] * d[j]) * abs(W[i, j])
+        if a.sum() > span:
+            x = min(x, (-a[1] + np.sqrt(a[1] ** 2 - 4 * a[2] * (a[0] - span))) / (2 * a[2])
+                    if a[2] > 0 else (span - a[0]) / a[1] if a[1] > 0 else 0.0)
+    return max(x, 0.0) ** 2
+
+
+def real_gains(N: np.ndarray, Lambda_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(d_f, k_f at F_D) of ``real`` (3 each: N s/m, N m s/rad, N m s/rad; N/m, N m/rad,
+    N m/rad): K_V m_n on N's force column, m_n = 1 / Phi_11 (kg), Phi = N^T Lambda_0^-1 N;
+    on the two tilts REAL_D_TILT and REAL_K both times ``span_scale``'s c for REAL_SPAN
+    (tick_000_real's stability output, derive/proofs/real_contact.py, is the same row sum).
+    One c for damping and stiffness keeps k/d, and so the tilts' rates d Phi_ii and k Phi_ii
+    where c < 1, at the Panda's (docs/real-contact.md, R1)."""
+    Phi = N.T @ np.linalg.solve(Lambda_0, N)
+    d0 = np.array([K_V / float(Phi[0, 0]), REAL_D_TILT, REAL_D_TILT])
+    tilt = np.array([False, True, True])
+    c = np.where(tilt, span_scale(Phi, d0, tilt, REAL_SPAN), 1.0)
+    return d0 * c, REAL_K * c
+
+
+def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, D) of ``impedance`` (6 each, N/m and N m/rad, N s/m and N m s/rad): IMPEDANCE_K,
+    IMPEDANCE_D with the rotational entries times ``span_scale``'s c on Lambda^-1 for
+    REAL_SPAN (the Panda's: 0.76, unscaled; the fixed 5 N m s/rad on a UR10, Kinova or xArm
+    wrist: 9.5 to 36, diverging in the approach)."""
+    rot = np.arange(6) >= 3
+    c = np.where(rot, span_scale(np.linalg.inv(Lambda), IMPEDANCE_D, rot, REAL_SPAN), 1.0)
+    return IMPEDANCE_K * c, IMPEDANCE_D * c
 
 
 # Touchdown mode (docs/real-contact.md, "Touchdown"): the impact force of a pad arriving at
@@ -424,14 +461,15 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+            d_f, k_f = real_gains(c["N"], Lambda_0)
             try:
                 out = module["tick_000_real"](
                     q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
                     alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
                     k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
                     Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
-                    tau_0=-TAU_0 * x.v, e_x=e, d_f=real_damping(c["N"], Lambda_0),
-                    k_f=REAL_K * f_d / F_D, z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
+                    tau_0=-TAU_0 * x.v, e_x=e, d_f=d_f, k_f=k_f * f_d / F_D, z_max=REAL_Z_MAX,
+                    k_t=np.array([REAL_K_T]),
                     held=np.full(r, float(held)))
                 z, tau, Lambda_0 = out["z_next"], out["tau"], out["Lambda_0"]
             except StatusError as err:
@@ -474,9 +512,10 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 e_imp = e.copy()
                 if phase != "approach":
                     e_imp[:3] -= n * (n @ (p_d - np.asarray(touchdown["p"])))
-                F = IMPEDANCE_K * e_imp + IMPEDANCE_D * (v_d - twist) + np.concatenate(
-                    [n * f_d, np.zeros(3)])
-                tau = J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v)
+                Lam, J_bar = _operational(M, J)
+                K_imp, D_imp = impedance_gains(Lam)
+                F = K_imp * e_imp + D_imp * (v_d - twist) + np.concatenate([n * f_d, np.zeros(3)])
+                tau = J.T @ F + h + _null_damping(J, J_bar, x.v)
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
         v_o = plant.jacobian()[:3] @ x.v  # the frame origin's velocity (on the pad's face)

@@ -132,9 +132,10 @@ def _lock(joint: ET.Element, position: np.ndarray) -> None:
 
 
 def robot_urdf(urdf: str | Path, locked: Mapping[str, Sequence[float] | np.ndarray]) -> str:
-    """The URDF text MuJoCo reads: no meshes, no joint damping or friction, locked joints fixed
-    at their positions (``locked``: joint name -> its Pinocchio configuration, nq_j values), and
-    a <mujoco> compiler block that keeps fixed-joint links as bodies (the operational frame)."""
+    """The URDF text MuJoCo reads: no meshes, no joint damping or friction, continuous joints
+    without bounds (the importer made them limited hinges), locked joints fixed at their
+    positions (``locked``: joint name -> its Pinocchio configuration, nq_j values), and a
+    <mujoco> compiler block that keeps fixed-joint links as bodies (the operational frame)."""
     root = ET.fromstring(Path(urdf).read_text())
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
@@ -151,6 +152,10 @@ def robot_urdf(urdf: str | Path, locked: Mapping[str, Sequence[float] | np.ndarr
     for joint in joints.values():
         for child in joint.findall("dynamics") + joint.findall("mimic"):
             joint.remove(child)
+        if joint.get("type") == "continuous":  # URDF ignores its bounds; MuJoCo enforced them
+            for limit in joint.findall("limit"):
+                limit.attrib.pop("lower", None)
+                limit.attrib.pop("upper", None)
     extension = ET.SubElement(root, "mujoco")
     ET.SubElement(extension, "compiler", {"fusestatic": "false", "discardvisual": "true",
                                           "inertiafromgeom": "false", "angle": "radian"})

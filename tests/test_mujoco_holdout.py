@@ -1,0 +1,143 @@
+"""The MuJoCo table harness on robots its constants were not tuned on (docs/mujoco.md, "Other
+robots"): a UR10 and a Kinova Jaco (continuous joints, a tool frame rotated from its flange)
+holding panda_plane's flat face (r = 3, tool frame), generated into a temporary folder.
+
+- tick_000_real's tilt damping and stiffness (``mujoco_contact.real_gains``): the Panda's
+  40 N m s/rad put dt sum_j sqrt(d_i d_j) |Phi_ij| at 6.6 (UR10) and 51 (Kinova) at the start,
+  beyond the tick's sampled region (2): every tick refused; scaled, the slide runs, and the
+  Panda's gains are the constants as before.
+- the impedance baseline's rotational gains (``impedance_gains``): 5 N m s/rad diverged in the
+  approach on both wrists.
+- continuous joints: MuJoCo's URDF importer made them hinges limited to the URDF's ignored
+  bounds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hybridgen.derive.codegen import generate
+from hybridgen.derive.task import load_task
+from hybridgen.runtime import InputError, load
+from hybridgen.runtime.scenarios import mujoco_contact as mc
+from hybridgen.runtime.scenarios.common import start_configuration
+from hybridgen.runtime.simulation.mujoco_plant import Table
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = {"ur10_plane": ("ur10_robot", "tool0"),
+          "kinova_plane": ("kinova", "j2s6s200_end_effector")}
+TASK = """name = "{name}"
+[robot]
+example_robot_data = "{robot}"
+frame = "{frame}"
+[contact]
+frame = "{frame}"
+normals = [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+           [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]]
+[codegen]
+functions = ["dynamics", "contact", "tick_000_real"]
+"""
+
+
+@pytest.fixture(scope="module")
+def robots(tmp_path_factory):
+    """name -> (task, generated module, start configuration)."""
+    root = tmp_path_factory.mktemp("holdout")
+    out = {}
+    for name, (robot, frame) in ROBOTS.items():
+        path = root / f"{name}.toml"
+        path.write_text(TASK.format(name=name, robot=robot, frame=frame))
+        task = load_task(path)
+        out[name] = (task, load(generate(task, root / name)), start_configuration(task))
+    return out
+
+
+def _tick_inputs(module, task, q0, d_f, k_f):
+    nv = task.robot.model.nv
+    zeros6, eye6 = np.zeros(6), np.eye(6)
+    return dict(q=q0, q_dot=np.zeros(nv), v_e=zeros6, f_meas=zeros6,
+                Lambda_0o=np.zeros((6, 6)), alpha_d=np.array([mc.F_D, 0.0, 0.0]),
+                z=np.zeros(3), k_p=np.full(3, mc.FORCE_KP), k_i=np.full(3, mc.FORCE_KI),
+                dt=np.array([mc.DT]), Phi_e=np.zeros((6, 6)), b_e=zeros6, A=eye6, B=eye6,
+                theta_dot_prime_u=zeros6, tau_0=np.zeros(nv), e_x=zeros6, d_f=d_f, k_f=k_f,
+                z_max=mc.REAL_Z_MAX, k_t=np.array([mc.REAL_K_T]), held=np.ones(3))
+
+
+def _lambda_and_N(module, q0, nv):
+    d = module["dynamics"](q=q0, q_dot=np.zeros(nv))
+    Lam = np.linalg.inv(d["J"] @ np.linalg.solve(d["M"], d["J"].T))
+    return Lam, module["contact"](q=q0, q_dot=np.zeros(nv), v_e=np.zeros(6))["N"]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_real_gains_inside_the_ticks_region(robots, name):
+    task, module, q0 = robots[name]
+    Lam, N = _lambda_and_N(module, q0, task.robot.model.nv)
+    d_f, k_f = mc.real_gains(N, Lam)
+    panda = np.array([d_f[0], mc.REAL_D_TILT, mc.REAL_D_TILT])
+    with pytest.raises(InputError, match="stability"):  # the Panda's constants: refused
+        module["tick_000_real"](**_tick_inputs(module, task, q0, panda, mc.REAL_K))
+    out = module["tick_000_real"](**_tick_inputs(module, task, q0, d_f, k_f))
+    assert out["stability"][0] == pytest.approx(2 - mc.REAL_SPAN, abs=1e-9)
+    assert d_f[1] < mc.REAL_D_TILT and k_f[1] / d_f[1] == pytest.approx(
+        mc.REAL_K[1] / mc.REAL_D_TILT)
+
+
+def test_real_gains_keep_the_pandas_constants():
+    task = load_task(ROOT / "tasks" / "panda_plane.toml")
+    module = load(ROOT / "generated" / "panda_plane")
+    Lam, N = _lambda_and_N(module, mc.Q0, task.robot.model.nv)
+    d_f, k_f = mc.real_gains(N, Lam)
+    assert d_f[1:] == pytest.approx([mc.REAL_D_TILT] * 2, rel=0, abs=0)
+    assert k_f == pytest.approx(mc.REAL_K, rel=0, abs=0)
+    K, D = mc.impedance_gains(Lam)
+    assert np.array_equal(K, mc.IMPEDANCE_K) and np.array_equal(D, mc.IMPEDANCE_D)
+
+
+@pytest.mark.parametrize("controller", ["real", "impedance"])
+def test_slide_runs_on_a_ur10(robots, controller):
+    """1.2 s: the approach, touchdown and the press; the old gains refused every tick (real)
+    or diverged before touchdown (impedance)."""
+    task, module, q0 = robots["ur10_plane"]
+    run = mc.slide(module, task, controller, Table(mu=0.3), "mu=0.3", duration=1.2, q0=q0)
+    f = run.figures
+    assert f["refusals"] == 0 and 0.45 < f["touchdown"] < 0.6
+    press = run.log["phase"] == "press"
+    assert abs(run.log["f_n"][press][-50:].mean() - mc.F_D) < 1.0
+    assert np.degrees(run.log["tilt"][press].max()) < 0.5
+
+
+def test_continuous_joints_unlimited(robots):
+    task, _, q0 = robots["kinova_plane"]
+    plant = mc.plant_for(task, None, q0)
+    model = task.robot.model
+    for jid in range(1, model.njoints):
+        limited = plant.mj.jnt_limited[plant.mj.joint(model.names[jid]).id]
+        assert limited == (model.joints[jid].nq == 1), model.names[jid]
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_wrench_convention_on_a_rotated_tool_frame(robots, name):
+    """The tool frame turned from its joint's frame (tool0, the Jaco's end effector), the pad on
+    the table (gap 0), tau = g + J^T f_push - 20/s M q_dot (the Panda test's 5 N m s/rad is
+    unstable on these wrists at 0.5 ms), f_push = 10 N along the tool's z and 0.05 N m about
+    its x, 0.6 s: near rest (below 5 mrad/s: nothing holds the pad on a frictionless table)
+    the wrench read from the contacts is f_push to 2 % (test_mujoco_plant's check, on the
+    Panda there)."""
+    task, module, q0 = robots[name]
+    frame = task.robot.model.frames[task.robot.frame_id]
+    assert np.linalg.norm(frame.placement.rotation - np.eye(3)) > 1.0
+    plant = mc.plant_for(task, Table(mu=0.0), q0)
+    R0, _ = plant.placement()
+    f_push = np.concatenate([10.0 * R0[:, 2], 0.05 * R0[:, 0]])
+    for _ in range(600):
+        x = plant.state()
+        d = module["dynamics"](q=x.q, q_dot=x.v)
+        plant.step(d["g"] + d["J"].T @ f_push - 20.0 * d["M"] @ x.v)
+    f_c, count = plant.wrench()
+    assert count >= 3 and np.abs(plant.state().v).max() < 5e-3  # frictionless: a slow drift
+    assert np.abs(f_c - f_push).max() < 0.02 * 10.0, (f_c, f_push)
+    assert abs(f_c[3:] @ R0[:, 0] - 0.05) < 0.01
