@@ -141,3 +141,20 @@ def test_wrench_convention_on_a_rotated_tool_frame(robots, name):
     assert count >= 3 and np.abs(plant.state().v).max() < 5e-3  # frictionless: a slow drift
     assert np.abs(f_c - f_push).max() < 0.02 * 10.0, (f_c, f_push)
     assert abs(f_c[3:] @ R0[:, 0] - 0.05) < 0.01
+
+
+def test_effort_limits_honoured(robots, tmp_path):
+    """The OSC baseline on the UR10 with the shoulder pan's effort limit lowered to 5 N m (its
+    torque peaks at 10 N m in the press; the plant's qfrc_applied has no limit of its own):
+    the torque the plant gets stays within it, and the clipped ticks are counted."""
+    task, module, q0 = robots["ur10_plane"]
+    path = tmp_path / "ur10_limited.toml"
+    text = TASK.format(name="ur10_limited", robot="ur10_robot", frame="tool0")
+    path.write_text(text.replace('frame = "tool0"\n[contact]',
+                                 'frame = "tool0"\neffort_limits = { shoulder_pan_joint = 5.0 }'
+                                 '\n[contact]'))
+    limited = load_task(path)
+    run = mc.slide(module, limited, "osc", Table(mu=0.3), "mu=0.3", duration=1.2, q0=q0)
+    tau = np.array(run.log["tau"])
+    assert np.abs(tau[:, 0]).max() <= 5.0 and run.figures["saturated"] > 0
+    assert np.abs(tau[:, 1:]).max() < 330.0

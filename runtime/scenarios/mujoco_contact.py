@@ -54,6 +54,7 @@ import numpy as np
 import pinocchio as pin
 
 from ...derive.models import example_robot_urdf
+from ...derive.robot import effort_limits
 from ...derive.task import Task
 from ..core import GeneratedModule, StatusError
 from ..simulation.mujoco_plant import MujocoPlant, Table
@@ -355,7 +356,9 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     ``duration`` cover the same slide); ``drop`` = (t, depth): the table top moves
     ``depth`` m away from the pad t s into the slide (a contact loss); ``q0``: the start
     configuration (the table is laid under the pad there, ``spread``'s perturbation).
-    Returns the run with its figures.
+    Every controller's torque is clipped to the joints' effort limits (the task's, as the
+    generated code clips; ``saturated``: the ticks clipped). Returns the run with its
+    figures.
 
     ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
     called (its integrator stays frozen) and the approach law takes the pad from where the
@@ -373,6 +376,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     plant = plant_for(task, dataclasses.replace(table, gap=GAP), q0, plant_params=plant_params)
     model = task.robot.model
     data = model.createData()
+    limit = np.asarray(effort_limits(task))  # N m, N: those the generated code clips to
+    saturated = 0
     R0, p0 = plant.placement()
     n = R0[:, 2]  # the table normal, into the table (the tool's z at the start)
     a_axis = np.cross(n, [0.0, 1.0, 0.0])
@@ -516,6 +521,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 K_imp, D_imp = impedance_gains(Lam)
                 F = K_imp * e_imp + D_imp * (v_d - twist) + np.concatenate([n * f_d, np.zeros(3)])
                 tau = J.T @ F + h + _null_damping(J, J_bar, x.v)
+        if np.any(np.abs(tau) > limit):  # MuJoCo's qfrc_applied has no effort limit
+            tau, saturated = np.clip(tau, -limit, limit), saturated + 1
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
         v_o = plant.jacobian()[:3] @ x.v  # the frame origin's velocity (on the pad's face)
@@ -530,6 +537,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     run = Run(controller, scene, log)
     run.figures = figures(log, refusals, touchdown.get("t"))
     run.figures["losses"] = float(losses)
+    run.figures["saturated"] = float(saturated)
     if drop is not None:
         run.figures.update(drop_figures(log, drop[0]))
     return run
