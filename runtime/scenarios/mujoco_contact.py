@@ -142,8 +142,8 @@ def real_gains(N: np.ndarray, Lambda_0: np.ndarray) -> tuple[np.ndarray, np.ndar
 def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K, D) of ``impedance`` (6 each, N/m and N m/rad, N s/m and N m s/rad): IMPEDANCE_K,
     IMPEDANCE_D with the rotational entries times ``span_scale``'s c on Lambda^-1 for
-    REAL_SPAN (the Panda's: 0.76, unscaled; the fixed 5 N m s/rad on a UR10, Kinova or xArm
-    wrist: 9.5 to 36, diverging in the approach)."""
+    REAL_SPAN (the Panda's: 0.82, unscaled; the fixed 5 N m s/rad on a UR10, Kinova or xArm
+    wrist: 7.8 to 37, diverging in the approach)."""
     rot = np.arange(6) >= 3
     c = np.where(rot, span_scale(np.linalg.inv(Lambda), IMPEDANCE_D, rot, REAL_SPAN), 1.0)
     return IMPEDANCE_K * c, IMPEDANCE_D * c
