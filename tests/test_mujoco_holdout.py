@@ -158,3 +158,13 @@ def test_effort_limits_honoured(robots, tmp_path):
     tau = np.array(run.log["tau"])
     assert np.abs(tau[:, 0]).max() <= 5.0 and run.figures["saturated"] > 0
     assert np.abs(tau[:, 1:]).max() < 330.0
+
+
+def test_default_start_is_the_tasks(robots):
+    """Without a q0 the slide starts at the task's start_configuration (the Panda's Q0, a
+    7-vector, was the default for every robot: a size error on a UR10)."""
+    task, module, q0 = robots["ur10_plane"]
+    run = mc.slide(module, task, "osc", Table(mu=0.0), "mu=0", duration=0.1)
+    assert np.allclose(mc.plant_for(task, None).state().q, q0) and run.log["t"].size == 100
+    panda = load_task(ROOT / "tasks" / "panda_plane.toml")
+    assert np.array_equal(mc.default_start(panda), mc.Q0)

@@ -58,7 +58,7 @@ from ...derive.robot import effort_limits
 from ...derive.task import Task
 from ..core import GeneratedModule, StatusError
 from ..simulation.mujoco_plant import MujocoPlant, Table
-from .common import Log
+from .common import Log, start_configuration
 
 DT, SUBSTEPS = 1e-3, 2  # control tick and MuJoCo steps per tick (0.5 ms)
 Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, np.pi / 4])  # the Panda's tool pointing down
@@ -230,13 +230,23 @@ PLANT_PARAMS: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
-def plant_for(task: Task, table: Table | None, q0: np.ndarray = Q0,
+def default_start(task: Task) -> np.ndarray:
+    """Where ``plant_for`` and ``slide`` start without a q0 (nq): Q0 on the Panda (its arm's
+    seven joints, the tool pointing down), else the task's ``start_configuration`` (its
+    robot.q_reference, else a regular configuration)."""
+    if task.robot_source == "example-robot-data:panda" and task.robot.model.nq == Q0.size:
+        return Q0.copy()
+    return start_configuration(task)
+
+
+def plant_for(task: Task, table: Table | None, q0: np.ndarray | None = None,
               plant_params: str | None = None) -> MujocoPlant:
-    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0; with
-    ``plant_params`` (a key of PLANT_PARAMS) the named joints' armature and damping
-    overridden in the compiled model (and mj_forward run again)."""
+    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0 (default:
+    ``default_start``); with ``plant_params`` (a key of PLANT_PARAMS) the named joints'
+    armature and damping overridden in the compiled model (and mj_forward run again)."""
     plant = MujocoPlant(task_urdf(task), task.robot.model, task.robot.frame, locked_joints(task),
-                        table, q0, dt=DT, substeps=SUBSTEPS)
+                        table, default_start(task) if q0 is None else q0, dt=DT,
+                        substeps=SUBSTEPS)
     if plant_params is not None:
         if plant_params not in PLANT_PARAMS:
             raise ValueError(f"plant_params must be one of {tuple(PLANT_PARAMS)} or None, got "
@@ -349,16 +359,16 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
           scene: str = "", duration: float | None = None,
           drop: tuple[float, float] | None = None, guard: bool | None = None,
-          plant_params: str | None = None, q0: np.ndarray = Q0) -> Run:
+          plant_params: str | None = None, q0: np.ndarray | None = None) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
     (s) cuts the run short (counted as if the approach took GAP / DESCENT: the time a
     guarded approach takes beyond it is added, so guarded and unguarded runs of one
     ``duration`` cover the same slide); ``drop`` = (t, depth): the table top moves
     ``depth`` m away from the pad t s into the slide (a contact loss); ``q0``: the start
-    configuration (the table is laid under the pad there, ``spread``'s perturbation).
-    Every controller's torque is clipped to the joints' effort limits (the task's, as the
-    generated code clips; ``saturated``: the ticks clipped). Returns the run with its
-    figures.
+    configuration (the table is laid under the pad there, ``spread``'s perturbation;
+    default ``default_start``). Every controller's torque is clipped to the joints' effort
+    limits (the task's, as the generated code clips; ``saturated``: the ticks clipped).
+    Returns the run with its figures.
 
     ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
     called (its integrator stays frozen) and the approach law takes the pad from where the
