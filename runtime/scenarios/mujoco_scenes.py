@@ -121,6 +121,7 @@ from .mujoco_contact import (
     _operational,
     _osc,
     _pinocchio_terms,
+    impedance_gains,
     locked_joints,
     scene_table,
     task_urdf,
@@ -266,9 +267,10 @@ def _baseline(controller: str, task: Task, data: pin.Data, x: State, s: Sample, 
         a = a - along @ a - K_V * (along @ twist)
         force = N @ (alpha_d + FORCE_KP * (alpha_d - alpha) + FORCE_KI * zn)
         return _osc(M, h, J, Jdqd, a, force, x.v), zn
-    F = (IMPEDANCE_K[:rows] * (e - along @ e) + IMPEDANCE_D[:rows] * (v_d - twist)
-         + N @ alpha_d)
-    return J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v), zn
+    Lam, J_bar = _operational(M, J)
+    K, D = impedance_gains(Lam) if rows == 6 else (IMPEDANCE_K[:rows], IMPEDANCE_D[:rows])
+    F = K * (e - along @ e) + D * (v_d - twist) + N @ alpha_d
+    return J.T @ F + h + _null_damping(J, J_bar, x.v), zn
 
 
 def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
