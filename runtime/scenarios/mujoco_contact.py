@@ -55,10 +55,11 @@ import numpy as np
 import pinocchio as pin
 
 from ...derive.models import example_robot_urdf
+from ...derive.robot import effort_limits
 from ...derive.task import Task
 from ..core import GeneratedModule, StatusError
 from ..simulation.mujoco_plant import MujocoPlant, Table
-from .common import Log
+from .common import Log, start_configuration
 
 DT, SUBSTEPS = 1e-3, 2  # control tick and MuJoCo steps per tick (0.5 ms)
 Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, np.pi / 4])  # the Panda's tool pointing down
@@ -84,9 +85,14 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # The normal column's damping is the OSC's, Lambda_nn k_v (R1, "The normal damping"):
 # d_n = K_V m_n, m_n = 1 / Phi_11 the effective mass along N's force column (Phi = N^T
 # Lambda_0^-1 N from the tick's own Lambda_0), so the normal velocity decays at K_V like the
-# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts keep REAL_D_TILT
-# (phi d dt = 1.2 at the start pose).
+# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts keep REAL_D_TILT and REAL_K
+# (the Panda's: phi d dt = 1.2 at the start pose) where they fit the sampled region, and both
+# scaled by one factor where the wrist is lighter (``real_gains``: REAL_SPAN).
 REAL_D_TILT = 40.0  # N m s/rad
+# The largest dt max_i sum_j sqrt(d_i d_j) |Phi_ij| ``real_gains`` allows (tick_000_real's
+# damping region ends at 2; the Panda's start pose: 1.26). REAL_D_TILT on a UR10 or a Kinova
+# wrist gave 6.6 and 51: every tick refused.
+REAL_SPAN = 1.5
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
 REAL_K_T = 1.0
@@ -103,13 +109,45 @@ LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
 COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
 
 
-def real_damping(N: np.ndarray, Lambda_0: np.ndarray) -> np.ndarray:
-    """d_f (3: N s/m, N m s/rad, N m s/rad) of ``real``: K_V m_n on N's force column, m_n =
-    1 / (N_1^T Lambda_0^-1 N_1) (kg), and REAL_D_TILT on the two tilts (docs/real-contact.md,
-    R1)."""
-    N_1 = N[:, 0]
-    return np.array([K_V / float(N_1 @ np.linalg.solve(Lambda_0, N_1)), REAL_D_TILT,
-                     REAL_D_TILT])
+def span_scale(W: np.ndarray, d: np.ndarray, scaled: np.ndarray, span: float) -> float:
+    """The largest c in (0, 1] with dt max_i sum_j sqrt(d'_i d'_j) |W_ij| <= span, d' = d with
+    the ``scaled`` entries times c (W: n x n inverse inertia, 1/kg or 1/(kg m^2); d: n
+    dampings): a Gershgorin bound on the explicit sampled damping's dt W d (stable below 2).
+    Row i is a polynomial in sqrt(c) with nonnegative coefficients, solved per row."""
+    t = scaled.astype(int)
+    x = 1.0
+    for i in range(d.size):
+        a = np.zeros(3)
+        for j in range(d.size):
+            a[t[i] + t[j]] += DT * np.sqrt(d[i] * d[j]) * abs(W[i, j])
+        if a.sum() > span:
+            x = min(x, (-a[1] + np.sqrt(a[1] ** 2 - 4 * a[2] * (a[0] - span))) / (2 * a[2])
+                    if a[2] > 0 else (span - a[0]) / a[1] if a[1] > 0 else 0.0)
+    return max(x, 0.0) ** 2
+
+
+def real_gains(N: np.ndarray, Lambda_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(d_f, k_f at F_D) of ``real`` (3 each: N s/m, N m s/rad, N m s/rad; N/m, N m/rad,
+    N m/rad): K_V m_n on N's force column, m_n = 1 / Phi_11 (kg), Phi = N^T Lambda_0^-1 N;
+    on the two tilts REAL_D_TILT and REAL_K both times ``span_scale``'s c for REAL_SPAN
+    (tick_000_real's stability output, derive/proofs/real_contact.py, is the same row sum).
+    One c for damping and stiffness keeps k/d, and so the tilts' rates d Phi_ii and k Phi_ii
+    where c < 1, at the Panda's (docs/real-contact.md, R1)."""
+    Phi = N.T @ np.linalg.solve(Lambda_0, N)
+    d0 = np.array([K_V / float(Phi[0, 0]), REAL_D_TILT, REAL_D_TILT])
+    tilt = np.array([False, True, True])
+    c = np.where(tilt, span_scale(Phi, d0, tilt, REAL_SPAN), 1.0)
+    return d0 * c, REAL_K * c
+
+
+def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, D) of ``impedance`` (6 each, N/m and N m/rad, N s/m and N m s/rad): IMPEDANCE_K,
+    IMPEDANCE_D with the rotational entries times ``span_scale``'s c on Lambda^-1 for
+    REAL_SPAN (the Panda's: 0.82, unscaled; the fixed 5 N m s/rad on a UR10, Kinova or xArm
+    wrist: 7.8 to 37, diverging in the approach)."""
+    rot = np.arange(6) >= 3
+    c = np.where(rot, span_scale(np.linalg.inv(Lambda), IMPEDANCE_D, rot, REAL_SPAN), 1.0)
+    return IMPEDANCE_K * c, IMPEDANCE_D * c
 
 
 # Touchdown mode (docs/real-contact.md, "Touchdown"): the impact force of a pad arriving at
@@ -193,13 +231,23 @@ PLANT_PARAMS: dict[str, dict[str, tuple[float, float]]] = {
 }
 
 
-def plant_for(task: Task, table: Table | None, q0: np.ndarray = Q0,
+def default_start(task: Task) -> np.ndarray:
+    """Where ``plant_for`` and ``slide`` start without a q0 (nq): Q0 on the Panda (its arm's
+    seven joints, the tool pointing down), else the task's ``start_configuration`` (its
+    robot.q_reference, else a regular configuration)."""
+    if task.robot_source == "example-robot-data:panda" and task.robot.model.nq == Q0.size:
+        return Q0.copy()
+    return start_configuration(task)
+
+
+def plant_for(task: Task, table: Table | None, q0: np.ndarray | None = None,
               plant_params: str | None = None) -> MujocoPlant:
-    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0; with
-    ``plant_params`` (a key of PLANT_PARAMS) the named joints' armature and damping
-    overridden in the compiled model (and mj_forward run again)."""
+    """The task's robot in MuJoCo, ``table`` (or none) laid under the pad at q0 (default:
+    ``default_start``); with ``plant_params`` (a key of PLANT_PARAMS) the named joints'
+    armature and damping overridden in the compiled model (and mj_forward run again)."""
     plant = MujocoPlant(task_urdf(task), task.robot.model, task.robot.frame, locked_joints(task),
-                        table, q0, dt=DT, substeps=SUBSTEPS)
+                        table, default_start(task) if q0 is None else q0, dt=DT,
+                        substeps=SUBSTEPS)
     if plant_params is not None:
         if plant_params not in PLANT_PARAMS:
             raise ValueError(f"plant_params must be one of {tuple(PLANT_PARAMS)} or None, got "
@@ -312,13 +360,15 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
           scene: str = "", duration: float | None = None,
           drop: tuple[float, float] | None = None, guard: bool | None = None,
-          plant_params: str | None = None, q0: np.ndarray = Q0) -> Run:
+          plant_params: str | None = None, q0: np.ndarray | None = None) -> Run:
     """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
     (s) cuts the run short (counted as if the approach took GAP / DESCENT: the time a
     guarded approach takes beyond it is added, so guarded and unguarded runs of one
     ``duration`` cover the same slide); ``drop`` = (t, depth): the table top moves
     ``depth`` m away from the pad t s into the slide (a contact loss); ``q0``: the start
-    configuration (the table is laid under the pad there, ``spread``'s perturbation).
+    configuration (the table is laid under the pad there, ``spread``'s perturbation;
+    default ``default_start``). Every controller's torque is clipped to the joints' effort
+    limits (the task's, as the generated code clips; ``saturated``: the ticks clipped).
     Returns the run with its figures.
 
     ``real``'s hand-over (R4, docs/real-contact.md): while the contact is lost the tick is not
@@ -337,6 +387,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     plant = plant_for(task, dataclasses.replace(table, gap=GAP), q0, plant_params=plant_params)
     model = task.robot.model
     data = model.createData()
+    limit = np.asarray(effort_limits(task))  # N m, N: those the generated code clips to
+    saturated = 0
     R0, p0 = plant.placement()
     n = R0[:, 2]  # the table normal, into the table (the tool's z at the start)
     a_axis = np.cross(n, [0.0, 1.0, 0.0])
@@ -425,14 +477,15 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+            d_f, k_f = real_gains(c["N"], Lambda_0)
             try:
                 out = module["tick_000_real"](
                     q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
                     alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
                     k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
                     Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
-                    tau_0=-TAU_0 * x.v, e_x=e, d_f=real_damping(c["N"], Lambda_0),
-                    k_f=REAL_K * f_d / F_D, z_max=REAL_Z_MAX, k_t=np.array([REAL_K_T]),
+                    tau_0=-TAU_0 * x.v, e_x=e, d_f=d_f, k_f=k_f * f_d / F_D, z_max=REAL_Z_MAX,
+                    k_t=np.array([REAL_K_T]),
                     held=np.full(r, float(held)))
                 z, tau, Lambda_0 = out["z_next"], out["tau"], out["Lambda_0"]
             except StatusError as err:
@@ -471,9 +524,12 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 e_imp = e.copy()
                 if phase != "approach":
                     e_imp[:3] -= n * (n @ (p_d - np.asarray(touchdown["p"])))
-                F = IMPEDANCE_K * e_imp + IMPEDANCE_D * (v_d - twist) + np.concatenate(
-                    [n * f_d, np.zeros(3)])
-                tau = J.T @ F + h + _null_damping(J, _operational(M, J)[1], x.v)
+                Lam, J_bar = _operational(M, J)
+                K_imp, D_imp = impedance_gains(Lam)
+                F = K_imp * e_imp + D_imp * (v_d - twist) + np.concatenate([n * f_d, np.zeros(3)])
+                tau = J.T @ F + h + _null_damping(J, J_bar, x.v)
+        if np.any(np.abs(tau) > limit):  # MuJoCo's qfrc_applied has no effort limit
+            tau, saturated = np.clip(tau, -limit, limit), saturated + 1
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
         v_o = plant.jacobian()[:3] @ x.v  # the frame origin's velocity (on the pad's face)
@@ -488,6 +544,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     run = Run(controller, scene, log)
     run.figures = figures(log, refusals, touchdown.get("t"))
     run.figures["losses"] = float(losses)
+    run.figures["saturated"] = float(saturated)
     if drop is not None:
         run.figures.update(drop_figures(log, drop[0]))
     return run
