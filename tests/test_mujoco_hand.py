@@ -1,6 +1,6 @@
 """Paper 001's hand (tasks/hand_pen.toml) on MuJoCo (runtime/scenarios/mujoco_hand.py): three
 fingers hold the pen by friction and press its tip on the plane while it starts the figure 8;
-the generated hand_control (fed the whole measured wrench, and its normal part only), against
+the generated hand_control (fed the whole measured wrench at k_t = 1, and at k_t = 0), against
 per-fingertip OSC and impedance baselines, at mu = 0 and 0.3 at the pen tip, 1.5 s runs."""
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ def tip_friction(hand_pen):
 
 
 def test_tip_friction_in_the_law_beats_the_fingertip_baselines(tip_friction):
-    """mu = 0.3 at the pen tip: hand_control fed only the normal part of f_meas (Theorem 4's
+    """mu = 0.3 at the pen tip: hand_control at k_t = 0 (f_T left out: Theorem 4's
     frictionless law) leaves the tip stuck (its mean tangential force 0.083 N, below
     mu lambda_d = 0.15 N: the law pushes the tip with its 20 g pen's inertia only) and the pen
     pivots on it (measured 14.6 mm, 12.1 degrees); fed the whole measured wrench, its (F1)

@@ -22,8 +22,8 @@ the figure 8 (u_d of ``pen_figure8`` from MOVE; at rest before). Controllers (``
   the law's own p_o (X_s of ``grasp``, the manifest's convention: a controller knows no other
   p_o), ``HAND_GAINS``: k_p = 400 s^-2, k_v = 40 s^-1, k_f = 5 s^-1 (critically damped
   like the Pinocchio demo's 100 s^-2, 20 s^-1; docs/real-contact.md "The gains");
-- ``generated_frictionless``: the same law fed only the normal part n n^T f of the measured
-  force (f_T = 0: Theorem 4's law for a frictionless plane);
+- ``generated_frictionless``: the same law and reading at k_t = 0 (f_T not fed into (F1):
+  Theorem 4's law for a frictionless plane);
 - ``osc``: each fingertip its own operational-space law from Pinocchio (Lambda_i = (J_i M^-1
   J_i^T)^-1): the fingertip's desired point on the desired pen pose, gains ``FINGER_KP``,
   ``FINGER_KV``, the fingertips' common error along the plane normal n left out (the pen's
@@ -245,18 +245,17 @@ def hand(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         if controller.startswith("generated"):
             try:
                 g = module["grasp"](q=x.q, q_dot=x.v)
-                if controller == "generated":  # the pen tip on the plane, LWA at the law's p_o
-                    m_o = sum((cross3(pos - g["X_s"][:3], force) for pos, force in tip_forces),
-                              np.zeros(3))
-                    wrench = np.concatenate([f_meas, m_o])
-                else:  # the normal part only: hand_control without (F1)
-                    wrench = np.concatenate([n * (n @ f_meas), np.zeros(3)])
+                # the pen tip on the plane, LWA at the law's p_o; generated_frictionless: k_t = 0,
+                # hand_control without (F1) (Theorem 4's law as printed)
+                m_o = sum((cross3(pos - g["X_s"][:3], force) for pos, force in tip_forces),
+                          np.zeros(3))
                 out = module["hand_control"](
                     q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d,
-                    lambda_d=lambda_d, f_meas=wrench, z=z, k_p=np.array([k_p]),
-                    k_v=np.array([k_v]), k_f=np.array([k_f]), dt=np.array([DT]),
-                    mu=np.array([FINGER_MU]), margin=np.array([MARGIN]),
-                    s_max=np.array([S_MAX]), k_t=np.array([1.0]))
+                    lambda_d=lambda_d, f_meas=np.concatenate([f_meas, m_o]), z=z,
+                    k_p=np.array([k_p]), k_v=np.array([k_v]), k_f=np.array([k_f]),
+                    dt=np.array([DT]), mu=np.array([FINGER_MU]), margin=np.array([MARGIN]),
+                    s_max=np.array([S_MAX]),
+                    k_t=np.array([1.0 if controller == "generated" else 0.0]))
                 z, tau = out["z_next"], out["tau"]
                 residual = float(out["grasp_residual"][0])
                 law_moment = float(np.linalg.norm((g["G"] @ out["f_c"])[3:]))
