@@ -136,7 +136,8 @@ F_PUSH, RAMP, SETTLE = 15.0, 0.2, 0.5  # N (push_scenario's u_f target), s, s
 AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
 PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
 SPHERE_RATE, MOVE, SPHERE_FORCE = 0.3, 0.5, 2.0  # rad/s (001 Ex. 2's u_d = 0.3 t), s, N
-SPHERE_CONTROLLERS = ("generated", "generated_tie", "osc", "impedance")
+SPHERE_CONTROLLERS = ("generated", "generated_tie", "generated_tie_friction", "osc", "impedance")
+SPHERE_K_T = 1.0  # generated_tie_friction's share of the measured tie-column wrench fed forward
 COLE_GAINS = (K_P, K_V, 5.0)  # k_p (s^-2), k_v (s^-1) as the baselines; k_f (s^-1) cole_scenario's
 FIGURE8_SIZE, FIGURE8_OMEGA, FIGURE8_FORCE = 0.1, 1.0, 1.0  # m, rad/s, N (001 Example 3)
 PUSH_SCENES = {"mu=0": (0.0, False), "mu=0.3": (0.3, False), "mu=0.3, stiff contact": (0.3, True)}
@@ -673,7 +674,8 @@ def crank_figures(log: Log) -> dict[str, float]:
             "lambda_A_gap": float(gap.max()) if np.all(np.isfinite(gap)) else float("nan")}
 
 
-SPRING_PLATE_CONTROLLERS = ("force_control", "osc", "impedance")
+SPRING_PLATE_CONTROLLERS = ("force_control", "force_control_pi", "osc", "impedance")
+SPRING_PLATE_KI = FORCE_KI  # 1/s: force_control_pi's outer integral, the OSC's force k_i
 SPRING_PLATE_PRESS = 10.0  # N: lambda_A,des (dynamic_environment.plate_press's), ramped over RAMP s
 SPRING_PLATE_GAINS = {"K_P": K_P, "K_V": K_V, "K_FA": 0.5, "K_FR": 0.5}  # s^-2, s^-1, 1, 1
 PAD_HALF, PAD_THICKNESS = 0.02, 0.005  # m: the tool's face (mujoco_contact's pad)
@@ -741,6 +743,8 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
              "K_FR": SPRING_PLATE_GAINS["K_FR"] * np.eye(2)}
     s_prev = np.concatenate([[0.0], s_K0])
     last: dict[str, np.ndarray] = {}
+    k_i = SPRING_PLATE_KI if controller == "force_control_pi" else 0.0
+    z = 0.0  # N s: the integral of lambda_A,des - lambda_A,m (force_control_pi)
 
     def des(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return line(max(t - MOVE, 0.0), s_K0, velocity if t > MOVE else 0 * velocity, stop)
@@ -757,13 +761,16 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
 
     def generated(t: float, x: State, f_meas: np.ndarray, s: Sample,
                   e: np.ndarray) -> np.ndarray:
-        nonlocal s_prev
+        nonlocal s_prev, z
         s_K, s_K_dot, s_K_ddot = des(t)
         out = module["tick_003_force"](  # fit, filter and law (20) in one call
             q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=f_meas, W=np.eye(6), **params,
             s_K_des=s_K, s_dot_K_des=s_K_dot, s_ddot_K_des=s_K_ddot,
-            lambda_A_des=np.array([s.f_d]), lambda_R_des=np.zeros(2), **gains,
+            lambda_A_des=np.array([s.f_d + k_i * z]), lambda_R_des=np.zeros(2), **gains,
             tau_0=-TAU_0 * x.v)
+        if k_i:  # every tick, those without contact too (momentum balance: docs/mujoco.md)
+            z = float(np.clip(z + DT * (s.f_d - float(np.asarray(out["lambda"])[0])),
+                              -SPRING_PLATE_PRESS / k_i, SPRING_PLATE_PRESS / k_i))
         s_prev = out["s"]
         last["w_m"] = np.asarray(out["s"])[:1]
         last.update(out)
@@ -772,9 +779,10 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
     def probe() -> dict[str, float]:
         return {"w": float(plant.data.qpos[w_adr]),
                 "w_m": float(last["w_m"][0]) if last else float("nan"),
-                "lambda_A_ref": float(last["lambda_A_ref"][0]) if last else float("nan")}
+                "lambda_A_ref": float(last["lambda_A_ref"][0]) if last else float("nan"),
+                "integral": k_i * z}
 
-    out = _run(plant, task, "generated" if controller == "force_control" else controller,
+    out = _run(plant, task, "generated" if controller.startswith("force_control") else controller,
                desired, generated, duration, scene, probe)
     out.figures.update(spring_plate_figures(task, out.log))
     return out
@@ -810,21 +818,24 @@ def spring_plate_figures(task: Task, log: Log) -> dict[str, float]:
 
 
 def _cole(module: GeneratedModule, u_of: Callable[[float], tuple[np.ndarray, ...]],
-          lambda_of: Callable[[float, State], np.ndarray]) -> Generated:
+          lambda_of: Callable[[float, State, np.ndarray | None], np.ndarray]) -> Generated:
     """001's ``cole_control`` (24) as the generated tick: u_d, u_dot_d, u_ddot_d from
-    ``u_of(t)``, lambda_d = ``lambda_of(f_d, state)``, the MuJoCo wrench as f_meas,
+    ``u_of(t)``, lambda_d = ``lambda_of(f_d, state, lambda)``, lambda the previous tick's
+    measured lambda (its output; None at the first tick), the MuJoCo wrench as f_meas,
     ``COLE_GAINS``."""
     z: list[np.ndarray] = []
+    measured: list[np.ndarray] = []
 
     def tick(t: float, x: State, f_meas: np.ndarray, s: Sample, e: np.ndarray) -> np.ndarray:
         u_d, u_dot_d, u_ddot_d = u_of(t)
-        lambda_d = lambda_of(s.f_d, x)
+        lambda_d = lambda_of(s.f_d, x, measured[-1] if measured else None)
         out = module["cole_control"](
             q=x.q, q_dot=x.v, u_d=u_d, u_dot_d=u_dot_d, u_ddot_d=u_ddot_d, lambda_d=lambda_d,
             f_meas=f_meas, z=z[-1] if z else np.zeros(lambda_d.size),
             k_p=np.array([COLE_GAINS[0]]), k_v=np.array([COLE_GAINS[1]]),
             k_f=np.array([COLE_GAINS[2]]), dt=np.array([DT]))
         z[:] = [out["z_next"]]
+        measured[:] = [np.asarray(out["lambda"])]
         return out["tau"]
 
     return tick
@@ -927,7 +938,7 @@ def figure8(module: GeneratedModule, task: Task, controller: str, mu: float = 0.
                       FIGURE8_FORCE * min(t / RAMP, 1.0), n)
 
     return _run(plant, task, controller, desired,
-                _cole(module, u_of, lambda f_d, x: np.array([f_d])),
+                _cole(module, u_of, lambda f_d, x, measured: np.array([f_d])),
                 duration, scene)
 
 
@@ -1002,8 +1013,12 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
                       np.concatenate([a_lin, np.zeros(3)]), SPHERE_FORCE * min(t / RAMP, 1.0),
                       inward)
 
-    def lambda_d(f_d: float, x: State) -> np.ndarray:
-        tie = virtual_tie(module, x, 2) if controller == "generated_tie" else np.zeros(2)
+    def lambda_d(f_d: float, x: State, measured: np.ndarray | None) -> np.ndarray:
+        tie = np.zeros(2)
+        if controller.startswith("generated_tie"):
+            tie = virtual_tie(module, x, 2)
+        if controller == "generated_tie_friction" and measured is not None:
+            tie = tie + SPHERE_K_T * measured[:2]  # the friction's share on the tie columns
         return np.concatenate([tie, [f_d]])
 
     return _run(plant, task, controller, desired, _cole(module, u_of, lambda_d), duration,
