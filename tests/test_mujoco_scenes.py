@@ -176,6 +176,36 @@ def test_sphere_frictionless_drifts_off_the_tie_and_the_virtual_tie_holds_it(ur5
     assert float(runs["generated_tie"].log["path_error"][end]) < 5e-4, tie
     assert tie["force_error_mean"] < min(0.01, f["osc"]["force_error_mean"],
                                          f["impedance"]["force_error_mean"]), f
+    # frictionless, the measured tie-column wrench fed forward is near zero: the tie's figures
+    friction = f["generated_tie_friction"]
+    assert friction["path_error_max"] < min(1.5e-3, 1.5 * f["osc"]["path_error_max"]), f
+    assert friction["force_error_mean"] < 0.01, friction
+
+
+def test_sphere_with_friction_the_tie_lags_by_the_friction_over_its_stiffness(ur5_sphere):
+    """001 Example 2 at mu = 0.3, 1.7 s. ``generated_tie``: the tip's friction, mu f_d =
+    0.6 N along the path, lands on the first tie column of B (lambda_1 = -0.59 N at u = 0),
+    which only the virtual tie's spring k_p G^-1 resists: c = G lambda_1 / k_p = 0.52 mm
+    (G_11 = 0.35 kg^-1 from the generated dynamics; 0.55 mm with G_12's share across the
+    path), plus u's own lag (0.08 mm): 0.63 mm, measured 0.63 mm, twice the OSC's 0.32 mm.
+    ``generated_tie_friction`` feeds the measured tie-column wrench forward (k_t = 1, R3's
+    compensation on the force range): c's equilibrium is 0 and the path error falls below
+    half the OSC's (measured 0.13 mm) and a third of the tie's. The force error is not
+    removed (documented miss): 75-78 % of the ticks without a contact point under every
+    controller (MuJoCo's soft contact hops the 5 mm tip), the 20 ms-mean force error above the
+    OSC's under both tie laws (measured 0.34 and 0.36 N against 0.30 N)."""
+    task, module = ur5_sphere
+    f = {c: ms.sphere(module, task, c, 0.3, False, SPHERE_HORIZON).figures
+         for c in ("generated_tie", "generated_tie_friction", "osc")}
+    for c, g in f.items():
+        assert g["time"] == pytest.approx(SPHERE_HORIZON) and g["refusals"] == 0, (c, g)
+        assert 0.6 < g["contact_loss"] < 0.9, (c, g)
+    tie, friction, osc = (f[c]["path_error_mean"]
+                          for c in ("generated_tie", "generated_tie_friction", "osc"))
+    assert 0.45e-3 < tie < 0.8e-3 and tie > 1.5 * osc, f
+    assert friction < min(0.5 * osc, tie / 3), f
+    for c in ("generated_tie", "generated_tie_friction"):
+        assert f[c]["force_error_mean"] > f["osc"]["force_error_mean"], f
 
 
 @pytest.fixture(scope="module")
@@ -394,7 +424,11 @@ def test_spring_plate_force_control_and_the_penetration_it_reads_as_travel():
     spring force the plate does not have) and (20), a proportional force loop, keeps the
     error: 0.05-0.3 N (measured 0.13 N), more than the impedance's (0.011 N) and the
     stiff contact's. The path within 1 mm under all (measured 0.39 mm, the impedance 0.67 mm:
-    the line's start)."""
+    the line's start). ``force_control_pi`` (an outer integral on lambda_A,des at k_I = 5
+    s^-1) reads the same travel but removes the constant model error Delta at the rate k_I:
+    from 0.2 s its mean over 0.5-1.5 s is (0.13 N) (e^-1.5 - e^-6.5) / (k_I 1 s) = 0.006 N
+    (measured 0.0055 N default, 0.0005 N stiff); below 0.02 N and both baselines' on both
+    contacts."""
     task = load_task(ROOT / "tasks" / "ur5_spring_plate.toml")
     module = load(ROOT / "generated" / "ur5_spring_plate")
     f = {(c, stiff): ms.spring_plate(module, task, c, 0.0, stiff, 1.5).figures
@@ -411,8 +445,37 @@ def test_spring_plate_force_control_and_the_penetration_it_reads_as_travel():
     assert 0.05 < soft["force_error_mean"] < 0.3, soft
     assert soft["force_error_mean"] > 5 * f["impedance", False]["force_error_mean"], f
     assert soft["force_error_mean"] > 10 * stiff["force_error_mean"], f
+    for contact in (True, False):
+        pi = f["force_control_pi", contact]
+        assert pi["force_error_mean"] < min(0.02, f["osc", contact]["force_error_mean"],
+                                            f["impedance", contact]["force_error_mean"]), f
+        assert pi["w_read_gap"] == pytest.approx(f["force_control", contact]["w_read_gap"],
+                                                 rel=0.05, abs=1e-6), f
     with pytest.raises(ValueError, match="controller"):
         ms.spring_plate(module, task, "motion_control", duration=0.01)
     with pytest.raises(ValueError, match="ur5_spring_plate"):
         ms.spring_plate(module, load_task(ROOT / "tasks" / "ur5_crank.toml"), "osc",
                         duration=0.01)
+
+
+def test_spring_plate_hop_the_force_integral_runs_through_the_flights():
+    """003's spring plate at mu = 0.3 on the stiff contact, 1.5 s: the sliding pad hops
+    (35-45 % of the ticks without contact under every controller). The
+    contact force's mean over a hop cycle equals the mean press (the tool's normal momentum
+    returns), so the integral of lambda_A,des - lambda_A,m over every tick, the flights'
+    lambda_A,m = 0 included, is the impulse deficit: ``force_control_pi`` holds the 20 ms-mean
+    force closer than the paper's proportional (20) (measured 0.62 against 0.84 N; 2.5 s over
+    four starts 0.65 +- 0.03 against 1.26 +- 0.49 N), its integral term bounded well inside
+    its clamp (the press, 10 N; measured 0.99 N)."""
+    task = load_task(ROOT / "tasks" / "ur5_spring_plate.toml")
+    module = load(ROOT / "generated" / "ur5_spring_plate")
+    runs = {c: ms.spring_plate(module, task, c, 0.3, True, 1.5)
+            for c in ("force_control", "force_control_pi")}
+    f = {c: r.figures for c, r in runs.items()}
+    for c, g in f.items():
+        assert g["time"] == pytest.approx(1.5) and g["refusals"] == 0, (c, g)
+        assert 0.3 < g["contact_loss"] < 0.5, (c, g)
+    assert f["force_control_pi"]["force_error_mean"] < (
+        0.85 * f["force_control"]["force_error_mean"]), f
+    integral = np.abs(runs["force_control_pi"].log["integral"]).max()
+    assert 0.1 < integral < 0.3 * ms.SPRING_PLATE_PRESS, integral

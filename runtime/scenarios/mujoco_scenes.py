@@ -58,7 +58,10 @@ phi(u_d) with the force along the plane's normal. ``generated_tie`` (the sphere)
 ``virtual_tie``: on a real sphere the two tie directions of B have no reaction, so
 cole_control's force loop holds them at zero with nothing to push against and the tip drifts
 off phi(u_d); lambda_d on those columns is then the reaction of a spring-damper on the tie's
-violation, which gives them the motion loop's error dynamics.
+violation, which gives them the motion loop's error dynamics. ``generated_tie_friction`` adds
+to them ``SPHERE_K_T`` times the last tick's measured lambda on the same columns (the tip
+friction's share there, docs/real-contact.md R3's compensation on the force range), which
+the tie's spring alone would resist with a lag of G lambda / k_p.
 
 Paper 002's compliant plane (``parallel_plane``, tasks/ur5_parallel.toml, as
 ``parallel.scenario`` runs it on ``PlanePlant``): the UR5 with its wrist locked, the sphere
@@ -713,7 +716,11 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
                  stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
     """003's spring plate on MuJoCo (module docstring): ``controller`` "force_control" (the
     generated tick_003_force: environment_coordinates -> filter_measures (W = 1) ->
-    force_control (20) with SPRING_PLATE_GAINS) or "osc", "impedance" (the force along
+    force_control (20) with SPRING_PLATE_GAINS), "force_control_pi" (the same tick with
+    lambda_A,des + k_I z as its lambda_A,des: an outer integral, z the integral of
+    lambda_A,des - lambda_A,m (N s) over every tick, contact or not, clamped at |k_I z| <=
+    SPRING_PLATE_PRESS, k_I = SPRING_PLATE_KI; with (21) and a constant model error the
+    force error decays as exp(-k_I t) whatever K_FA) or "osc", "impedance" (the force along
     n = -e_z); lambda_A,des
     ramped to SPRING_PLATE_PRESS over RAMP s, s_K,des = ``dynamic_environment.PLATE_PATH``'s
     line from PLATE_S0 (5 cm at 2 cm/s after MOVE s), phi_des = 0, lambda_R,des = 0, from
@@ -782,8 +789,9 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
                 "lambda_A_ref": float(last["lambda_A_ref"][0]) if last else float("nan"),
                 "integral": k_i * z}
 
-    out = _run(plant, task, "generated" if controller.startswith("force_control") else controller,
-               desired, generated, duration, scene, probe)
+    name = {"force_control": "generated", "force_control_pi": "generated_pi"}.get(controller,
+                                                                                  controller)
+    out = _run(plant, task, name, desired, generated, duration, scene, probe)
     out.figures.update(spring_plate_figures(task, out.log))
     return out
 
@@ -974,8 +982,9 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
            stiff: bool = False, duration: float = 2.0, scene: str = "") -> SceneRun:
     """001 Example 2 on MuJoCo (module docstring): ``controller`` one of SPHERE_CONTROLLERS
     ("generated" is ``cole_control``, "generated_tie" the same with ``virtual_tie`` as
-    lambda_d on the two tie columns), friction ``mu``, ``duration`` s from rest at the task's
-    robot.q_reference (u = 0)."""
+    lambda_d on the two tie columns, "generated_tie_friction" with SPHERE_K_T times the
+    previous tick's measured lambda on them added), friction ``mu``, ``duration`` s from
+    rest at the task's robot.q_reference (u = 0)."""
     from .dynamic_environment import reference_q
 
     if controller not in SPHERE_CONTROLLERS:
