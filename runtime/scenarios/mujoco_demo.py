@@ -234,7 +234,8 @@ def scenes_demo(root: Path, out: Path) -> list[Path]:
     paths.append(plot_scene_runs(
         runs, out / "mujoco_sphere_001.png", "001",
         "Example 2 on a MuJoCo sphere: no reaction holds the tie, cole_control's tip drifts "
-        "off phi(u_d); the virtual tie keeps it on the path like the OSC", marks=marks))
+        "off phi(u_d); the virtual tie keeps it on the path like the OSC, and with friction "
+        "closer once the tie columns' measured wrench is fed forward", marks=marks))
     mod, task = loaded("ur5_figure8")
     runs = _family("ur5_figure8", partial(ms.figure8, mod, task, duration=HORIZON),
                    [(f"mu={mu:g}", {"mu": mu}) for mu in (0.0, 0.3)],
@@ -285,7 +286,8 @@ def scenes_demo(root: Path, out: Path) -> list[Path]:
     paths.append(plot_scene_runs(
         runs, out / "mujoco_spring_plate_003.png", "003",
         "pressing a MuJoCo plate on a spring: force_control (20) holds 10 N on the stiff "
-        "contact; on the default one it reads the penetration as plate travel",
+        "contact; on the default one it reads the penetration as plate travel, which an "
+        "integral on the force loop (generated_pi) removes",
         marks=((RAMP, "lambda_A,des ramped in until 0.2 s"),
                (ms.MOVE, "the line starts at 0.5 s"))))
     mod, task = loaded("hand_pen")
