@@ -10,6 +10,10 @@ holding panda_plane's flat face (r = 3, tool frame), generated into a temporary 
   approach on both wrists.
 - continuous joints: MuJoCo's URDF importer made them hinges limited to the URDF's ignored
   bounds.
+- the harness's force and compliance constants (docs/real-contact.md, R4, R5): the touchdown
+  threshold, a fixed 1 N, was crossed 0.18 s late on the Jaco (its impact at 2 cm/s: 0.74 N)
+  and never at f_d = 1 N on the stiff contact; the loss rule's contact compliance, the
+  Panda's 9.4e-6 m/N, is 0.43 of the Jaco's penetration at rest.
 """
 
 from __future__ import annotations
@@ -27,19 +31,8 @@ from hybridgen.runtime.scenarios.common import start_configuration
 from hybridgen.runtime.simulation.mujoco_plant import Table
 
 ROOT = Path(__file__).resolve().parents[1]
-ROBOTS = {"ur10_plane": ("ur10_robot", "tool0"),
-          "kinova_plane": ("kinova", "j2s6s200_end_effector")}
-TASK = """name = "{name}"
-[robot]
-example_robot_data = "{robot}"
-frame = "{frame}"
-[contact]
-frame = "{frame}"
-normals = [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
-           [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]]
-[codegen]
-functions = ["dynamics", "contact", "tick_000_real"]
-"""
+ROBOTS = {"ur10_plane": "UR10", "kinova_plane": "Kinova Jaco"}  # mc.OTHER_ROBOTS' labels
+FUNCTIONS = ("dynamics", "contact", "tick_000_real")
 
 
 @pytest.fixture(scope="module")
@@ -47,10 +40,8 @@ def robots(tmp_path_factory):
     """name -> (task, generated module, start configuration)."""
     root = tmp_path_factory.mktemp("holdout")
     out = {}
-    for name, (robot, frame) in ROBOTS.items():
-        path = root / f"{name}.toml"
-        path.write_text(TASK.format(name=name, robot=robot, frame=frame))
-        task = load_task(path)
+    for name, label in ROBOTS.items():
+        task = load_task(mc.other_robot_task(label, root, FUNCTIONS))
         out[name] = (task, load(generate(task, root / name)), start_configuration(task))
     return out
 
@@ -131,7 +122,7 @@ def test_wrench_convention_on_a_rotated_tool_frame(robots, name):
     frame = task.robot.model.frames[task.robot.frame_id]
     assert np.linalg.norm(frame.placement.rotation - np.eye(3)) > 1.0
     plant = mc.plant_for(task, Table(mu=0.0), q0)
-    R0, _ = plant.placement()
+    R0, p0 = plant.placement()
     f_push = np.concatenate([10.0 * R0[:, 2], 0.05 * R0[:, 0]])
     for _ in range(600):
         x = plant.state()
@@ -141,6 +132,12 @@ def test_wrench_convention_on_a_rotated_tool_frame(robots, name):
     assert count >= 3 and np.abs(plant.state().v).max() < 5e-3  # frictionless: a slow drift
     assert np.abs(f_c - f_push).max() < 0.02 * 10.0, (f_c, f_push)
     assert abs(f_c[3:] @ R0[:, 0] - 0.05) < 0.01
+    # the loss rule's compliance (R4) against the penetration at rest: the Panda's constant
+    # is 0.43 (Jaco) and 0.47 (UR10) of it
+    depth = float(R0[:, 2] @ (plant.placement()[1] - p0))  # m into the table
+    c = mc.compliance(Table(mu=0.0), float(plant.mj.body_invweight0[plant.body_id, 0]))
+    assert abs(depth - 10.0 * c) < 0.03 * depth, (depth, 10.0 * c)
+    assert abs(depth - 10.0 * mc.COMPLIANCE) > 0.4 * depth
 
 
 def test_effort_limits_honoured(robots, tmp_path):
@@ -149,10 +146,10 @@ def test_effort_limits_honoured(robots, tmp_path):
     the torque the plant gets stays within it, and the clipped ticks are counted."""
     task, module, q0 = robots["ur10_plane"]
     path = tmp_path / "ur10_limited.toml"
-    text = TASK.format(name="ur10_limited", robot="ur10_robot", frame="tool0")
-    path.write_text(text.replace('frame = "tool0"\n[contact]',
-                                 'frame = "tool0"\neffort_limits = { shoulder_pan_joint = 5.0 }'
-                                 '\n[contact]'))
+    text = mc.other_robot_task("UR10", tmp_path, FUNCTIONS).read_text()
+    path.write_text(text.replace('name = "ur10_plane"', 'name = "ur10_limited"').replace(
+        'frame = "tool0"\n[contact]',
+        'frame = "tool0"\neffort_limits = { shoulder_pan_joint = 5.0 }\n[contact]'))
     limited = load_task(path)
     run = mc.slide(module, limited, "osc", Table(mu=0.3), "mu=0.3", duration=1.2, q0=q0)
     tau = np.array(run.log["tau"])
@@ -168,3 +165,84 @@ def test_default_start_is_the_tasks(robots):
     assert np.allclose(mc.plant_for(task, None).state().q, q0) and run.log["t"].size == 100
     panda = load_task(ROOT / "tasks" / "panda_plane.toml")
     assert np.array_equal(mc.default_start(panda), mc.Q0)
+
+
+def test_touchdown_at_the_first_contact_tick(robots, monkeypatch):
+    """The Jaco, 0.37 kg along the normal, lands at 2 cm/s (its guarded speed, 0.5 f_d tau_c /
+    (2 m_n) = 0.13 m/s, is above DESCENT) with an impact 2 m_n v / tau_c = 0.74 N: the
+    Panda's fixed 1 N threshold was crossed 0.18 s later, the approach pressing on;
+    ``touch_threshold`` (0.25 of the impact here) takes over at the first contact tick."""
+    task, module, q0 = robots["kinova_plane"]
+
+    def touchdown() -> float:
+        return mc.slide(module, task, "real", Table(mu=0.3), "mu=0.3", duration=0.75,
+                        q0=q0).figures["touchdown"]
+
+    assert touchdown() < mc.GAP / mc.DESCENT + 0.005
+    monkeypatch.setattr(mc, "touch_threshold", lambda f_d, impact: 1.0)  # the Panda's 1 N
+    assert not touchdown() < mc.GAP / mc.DESCENT + 0.1
+
+
+def test_touchdown_at_a_small_desired_force(monkeypatch):
+    """The Panda pressing f_d = 1 N on the stiff contact: the guarded approach lands at
+    0.12 mm/s, an impact of 0.5 N, below the fixed 1 N threshold, which the run never crossed;
+    TOUCH f_d = 0.1 N is crossed at the first contact (0.713 s: the guard's 0.21 s, R5) and
+    the press holds 1 N to 2 %."""
+    task = load_task(ROOT / "tasks" / "panda_plane.toml")
+    module = load(ROOT / "generated" / "panda_plane")
+    scene = "mu=0.3, stiff contact"
+
+    def run() -> mc.Run:
+        return mc.slide(module, task, "real", mc.SCENES[scene], scene, 1.0, f_d=1.0)
+
+    r = run()
+    press = r.log["phase"] == "press"
+    assert 0.70 < r.figures["touchdown"] < 0.73
+    assert abs(r.log["f_n"][press][-50:].mean() - 1.0) < 0.02
+    monkeypatch.setattr(mc, "touch_threshold", lambda f_d, impact: 1.0)  # the Panda's 1 N
+    assert not run().figures["touchdown"] < 1.0
+
+
+def test_harness_constants_fit_the_panda_unchanged():
+    """Factor 1 on the Panda: the touchdown threshold 1 N at its impacts (5 N guarded, 8.2 N
+    and 82 N at 2 cm/s on the default and stiff contacts), the contact's compliance the
+    measured COMPLIANCE (scaled by tau_c^2 only), the null-space damping TAU_0."""
+    task = load_task(ROOT / "tasks" / "panda_plane.toml")
+    module = load(ROOT / "generated" / "panda_plane")
+    for impact in (5.0, 8.25, 82.5):
+        assert mc.touch_threshold(mc.F_D, impact) == 1.0
+    for scene in ("mu=0", "mu=0.3, stiff contact"):
+        table = mc.SCENES[scene]
+        plant = mc.plant_for(task, table)
+        c = mc.compliance(table, float(plant.mj.body_invweight0[plant.body_id, 0]))
+        assert c == mc.COMPLIANCE * (table.solref[0] / 0.02) ** 2
+    d = module["dynamics"](q=mc.Q0, q_dot=np.zeros(7))
+    assert mc.null_damping_gain(d["M"], d["J"]) == mc.TAU_0
+
+
+def test_null_damping_scaled_into_the_sampled_region():
+    """A null space 100 times lighter than the Panda's (its M / 100): dt TAU_0 rho would be
+    11.6 (stable below 2); the gain brings it to REAL_SPAN."""
+    module = load(ROOT / "generated" / "panda_plane")
+    d = module["dynamics"](q=mc.Q0, q_dot=np.zeros(7))
+    M, J = d["M"] / 100.0, d["J"]
+    Lam, J_bar = mc._operational(M, J)
+    rho = np.abs(np.linalg.eigvals(np.linalg.solve(M, np.eye(7) - J.T @ J_bar.T))).max()
+    assert mc.DT * mc.TAU_0 * rho > 10.0
+    assert mc.DT * mc.null_damping_gain(M, J) * rho == pytest.approx(mc.REAL_SPAN)
+
+
+def test_bad_configuration_names_the_field(robots):
+    task, module, q0 = robots["ur10_plane"]
+    with pytest.raises(ValueError, match="f_d must be finite and > 0"):
+        mc.slide(module, task, "real", Table(mu=0.0), "mu=0", 0.01, q0=q0, f_d=0.0)
+    with pytest.raises(ValueError, match="f_d"):
+        mc.touch_threshold(float("nan"), 1.0)
+    with pytest.raises(ValueError, match="impact"):
+        mc.touch_threshold(10.0, -1.0)
+    with pytest.raises(ValueError, match="invweight"):
+        mc.compliance(Table(), 0.0)
+    with pytest.raises(ValueError, match="m_n"):
+        mc.touchdown_speed(float("inf"), Table())
+    with pytest.raises(ValueError, match="robot must be one of"):
+        mc.other_robot_task("iiwa", Path("."))

@@ -2,10 +2,11 @@
 MuJoCo table (``simulation.mujoco_plant``), against two baselines in the same scene.
 
 The run (``slide``): the pad starts ``GAP`` above the table and descends at 2 cm/s under
-motion control; at touchdown (normal force above ``TOUCH`` N) the controller under test takes
-over with the desired normal force ramped to 10 N over ``RAMP`` s and the pose held, then the
-pad slides a 10 cm line and, after a pause, a 3 cm-diameter circle, both at 5 cm/s along the
-table (velocity blended in and out over ``BLEND`` s). 1 kHz ticks, torque held over two 0.5 ms
+motion control; at touchdown (normal force above ``TOUCH`` f_d) the controller under test
+takes over with the desired normal force f_d (``F_D`` = 10 N by default) ramped in over
+``RAMP`` s and the pose held, then the pad slides a 10 cm line and, after a pause, a
+3 cm-diameter circle, both at 5 cm/s along the table (velocity blended in and out over
+``BLEND`` s). 1 kHz ticks, torque held over two 0.5 ms
 MuJoCo steps. Controllers (``CONTROLLERS``):
 
 - ``generated``: the paper-000 tick on generated/panda_plane, one fused ``tick_000_pd`` call
@@ -34,7 +35,7 @@ and max |error|, N; MuJoCo's soft contact chatters per step), the path error alo
 1 degree (s into the slide), the share of slide ticks without a pad-table contact, the pad's
 mean speed in the table's plane (m/s; the hop's kick grows with it, docs/real-contact.md), the
 slide time covered (a run stops early once the pad is 5 cm off the table or tips past 45 degrees)
-the largest force above 10 N while pressing (the touchdown overshoot, N) and the largest
+the largest force above f_d while pressing (the touchdown overshoot, N) and the largest
 force in the first 20 ms of contact (the touchdown impact, N). ``spread_markdown``: the
 frictional rows' mean, standard deviation and range over starts a few tenths of a millimetre
 apart (docs/real-contact.md, "Spread").
@@ -43,6 +44,7 @@ apart (docs/real-contact.md, "Spread").
 from __future__ import annotations
 
 import dataclasses
+import json
 import sys
 import tomllib
 from collections.abc import Callable, Sequence
@@ -64,10 +66,16 @@ from .common import Log, start_configuration
 DT, SUBSTEPS = 1e-3, 2  # control tick and MuJoCo steps per tick (0.5 ms)
 Q0 = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 1.9, np.pi / 4])  # the Panda's tool pointing down
 GAP, DESCENT = 0.01, 0.02  # m above the table at the start, m/s approach speed
-TOUCH, RAMP, HOLD, PAUSE = 1.0, 0.2, 0.5, 0.3  # N, s, s, s
+RAMP, HOLD, PAUSE = 0.2, 0.5, 0.3  # s
+# F_D: the issue's desired normal force, ``slide``'s default f_d; the thresholds and figures
+# that depend on a force take the run's f_d (``touch_threshold``, ``compliance``).
 F_D, SPEED, BLEND = 10.0, 0.05, 0.1  # N, m/s, s
 LINE, CIRCLE = 0.10, 0.03  # m: the line's length, the circle's diameter
 K_P, K_V, TAU_0 = 400.0, 40.0, 5.0  # s^-2, s^-1, N m s/rad (joint damping in the null space)
+# TAU_0 on the arm's null space (tau_0 = -d q_dot through 1 - J^T J_bar^T): held over a tick,
+# the null motion's velocity decays by dt d rho(M^-1 (1 - J^T J_bar^T)) per tick, stable below
+# 2 (R1's sampled condition on a free coordinate); ``null_damping_gain`` scales TAU_0 to a
+# product of at most REAL_SPAN (the Panda at Q0: 0.116, the xArm7: 0.47; 0 on six joints).
 FORCE_KP, FORCE_KI = 0.2, 5.0  # 1, 1/s (000 Fig. 5's loop and the OSC's force PI)
 IMPEDANCE_K = np.array([3000.0] * 3 + [150.0] * 3)  # N/m, N m/rad
 IMPEDANCE_D = np.array([100.0] * 3 + [5.0] * 3)  # N s/m, N m s/rad
@@ -96,17 +104,30 @@ REAL_SPAN = 1.5
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
 REAL_K_T = 1.0
-# Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE the
-# displacement along the normal n (into the table), integrated from the measured pose, is
-# compared with the contact's deflection at the desired force, c F_D; a pad moved further
+# Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE f_d
+# the displacement along the normal n (into the table), integrated from the measured pose, is
+# compared with the contact's deflection at the desired force, c f_d; a pad moved further
 # into the table than that without force means the surface is gone (held = 0) until the force
-# exceeds TOUCH again; moving away from it (a bounce, the friction-driven hop of the stiff
-# contact) is a separation, which no loss is needed to explain. c: MuJoCo's soft contact
-# measured under 10 N (0.094 mm penetration at solref 0.02 s), its stiffness scaling as
-# 1 / solref[0]^2 (stiff: 100 times stiffer); LOSS_FLOOR is added to c F_D (the pad's
-# travel back through the surface after a hop, <= 0.08 mm measured, is not a loss).
-LOSS_FORCE, LOSS_FLOOR = 0.1, 2e-4  # N, m
-COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s
+# exceeds TOUCH f_d again; moving away from it (a bounce, the friction-driven hop of the stiff
+# contact) is a separation, which no loss is needed to explain. c (``compliance``): MuJoCo's
+# soft contact measured on the Panda under 10 N (0.094 mm penetration at solref 0.02 s),
+# scaled as its static penetration r = R f / k is (docs/real-contact.md, R4): k = 1 /
+# (d_max tau_c zeta)^2, R = (1 - d)/d A, A MuJoCo's approximation of the contact row's inverse
+# inertia, the pad body's translational body_invweight0 w (1/kg): c = COMPLIANCE (solref[0] /
+# 0.02 s)^2 w / COMPLIANCE_INVWEIGHT, within 1.1 % of the penetration pressed at rest on the
+# Panda, UR5, UR10, Jaco and xArm7 (1/m_n instead of w: 0.65 to 4.8 times the penetration);
+# LOSS_FLOOR is added to c f_d (the pad's travel back through the surface after a hop,
+# <= 0.08 mm measured, is not a loss).
+# TOUCH, LOSS_FORCE: shares of f_d (1 N and 0.1 N at F_D, the Panda's constants); the
+# touchdown threshold is also at most TOUCH_IMPACT of the first contact tick's expected
+# reading, the impact Z v (R5; ``touch_threshold``), so that tick crosses it: a fixed 1 N was
+# crossed 0.18 s late on the Jaco (2 m_n v / tau_c = 0.74 N at 2 cm/s, 0.37 kg) and never in
+# 1.2 s at f_d = 1 N on the stiff contact (the guarded impact 0.5 N, the approach pressing on
+# at 0.12 mm/s). On the Panda the impact is 5 N (guarded) to 82 N: TOUCH f_d = 1 N.
+TOUCH, LOSS_FORCE, LOSS_FLOOR = 0.1, 0.01, 2e-4  # of f_d, of f_d, m
+TOUCH_IMPACT = 0.25  # of the expected impact
+COMPLIANCE = 9.4e-6  # m/N at MuJoCo's default solref 0.02 s, w = COMPLIANCE_INVWEIGHT
+COMPLIANCE_INVWEIGHT = 0.4262710663046106  # 1/kg: the Panda's pad body's, as measured
 
 
 def span_scale(W: np.ndarray, d: np.ndarray, scaled: np.ndarray, span: float) -> float:
@@ -157,15 +178,43 @@ def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 # peak, so no gain acting after contact can lower it, only the speed at contact. The guarded
 # approach keeps DESCENT until GUARD above the expected surface (the surface's uncertainty)
 # and then slows, v = v_touch + (DESCENT - v_touch) d / GUARD (d the reference's distance to the
-# expected surface), to v_touch = min(DESCENT, TOUCH_SHARE F_D tau_c / (2 m_n)): an impact of
+# expected surface), to v_touch = min(DESCENT, TOUCH_SHARE f_d tau_c / (2 m_n)): an impact of
 # TOUCH_SHARE of the desired force.
 GUARD, TOUCH_SHARE = 1e-3, 0.5  # m, 1
 
 
-def touchdown_speed(m_n: float, table: Table) -> float:
-    """v_touch (m/s) for an arm of effective mass m_n (kg) along the normal on ``table``:
-    min(DESCENT, TOUCH_SHARE F_D tau_c / (2 m_n)), tau_c = solref[0] (s)."""
-    return min(DESCENT, TOUCH_SHARE * F_D * table.solref[0] / (2 * m_n))
+def _positive(name: str, value: float, unit: str) -> float:
+    """value as a float, or a ValueError naming ``name`` unless finite and > 0."""
+    if not (np.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be finite and > 0 {unit}, got {value}")
+    return float(value)
+
+
+def touch_threshold(f_d: float, impact: float) -> float:
+    """The touchdown (and re-touch) threshold on the normal force (N): min(TOUCH f_d,
+    TOUCH_IMPACT impact), f_d the desired normal force (N), impact the first contact tick's
+    expected reading Z v = 2 m_n v / tau_c at the arrival speed v (N; R5)."""
+    return min(TOUCH * _positive("f_d", f_d, "N"),
+               TOUCH_IMPACT * _positive("impact", impact, "N"))
+
+
+def touchdown_speed(m_n: float, table: Table, f_d: float = F_D) -> float:
+    """v_touch (m/s) for an arm of effective mass m_n (kg) along the normal on ``table`` at
+    the desired force f_d (N): min(DESCENT, TOUCH_SHARE f_d tau_c / (2 m_n)), tau_c =
+    solref[0] (s)."""
+    return min(DESCENT, TOUCH_SHARE * _positive("f_d", f_d, "N") * table.solref[0]
+               / (2 * _positive("m_n", m_n, "kg")))
+
+
+def null_damping_gain(M: np.ndarray, J: np.ndarray) -> float:
+    """The joint damping d (N m s/rad) of tau_0 = -d q_dot: TAU_0, times
+    min(1, REAL_SPAN / (dt TAU_0 rho)) where rho = rho(M^-1 (1 - J^T J_bar^T)) (1/(kg m^2)),
+    the null space's inverse inertia (M: nv x nv, J: 6 x nv); TAU_0 wherever it fits
+    (every arm measured: the Panda, UR5, UR10, Jaco, xArm7)."""
+    Lam, J_bar = _operational(M, J)
+    rho = float(np.abs(np.linalg.eigvals(
+        np.linalg.solve(M, np.eye(M.shape[0]) - J.T @ J_bar.T))).max())
+    return TAU_0 * min(1.0, REAL_SPAN / (DT * TAU_0 * rho)) if rho > 0 else TAU_0
 
 
 def guarded_approach(s: float, v_touch: float, surface: float = GAP) -> tuple[float, float]:
@@ -183,10 +232,12 @@ def guarded_approach(s: float, v_touch: float, surface: float = GAP) -> tuple[fl
     return v, -(DESCENT - v_touch) / GUARD * v
 
 
-def compliance(table: Table) -> float:
-    """The pad-table contact's normal compliance c (m/N): COMPLIANCE scaled by
-    (solref[0] / 0.02 s)^2."""
-    return COMPLIANCE * (table.solref[0] / 0.02) ** 2
+def compliance(table: Table, invweight: float) -> float:
+    """The pad-table contact's normal compliance c (m/N) on ``table`` for a pad whose body has
+    MuJoCo's translational body_invweight0 ``invweight`` (1/kg): COMPLIANCE (solref[0] /
+    0.02 s)^2 invweight / COMPLIANCE_INVWEIGHT (R4)."""
+    return COMPLIANCE * (table.solref[0] / 0.02) ** 2 * (
+        _positive("invweight", invweight, "1/kg") / COMPLIANCE_INVWEIGHT)
 WINDOW = 20  # ticks: the 20 ms mean of the normal force
 CONTROLLERS = ("generated", "real", "osc", "impedance")
 SCENES = {
@@ -333,17 +384,20 @@ def _operational(M: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return Lam, Minv_JT @ Lam
 
 
-def _null_damping(J: np.ndarray, J_bar: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
-    """(1 - J^T J_bar^T) tau_0, tau_0 = -TAU_0 q_dot (nv)."""
-    tau_0 = -TAU_0 * q_dot
+def _null_damping(J: np.ndarray, J_bar: np.ndarray, q_dot: np.ndarray,
+                  d_0: float = TAU_0) -> np.ndarray:
+    """(1 - J^T J_bar^T) tau_0, tau_0 = -d_0 q_dot (nv; d_0 N m s/rad)."""
+    tau_0 = -d_0 * q_dot
     return tau_0 - J.T @ (J_bar.T @ tau_0)
 
 
 def _osc(M: np.ndarray, h: np.ndarray, J: np.ndarray, J_dot_q_dot: np.ndarray,
-         a: np.ndarray, f: np.ndarray, q_dot: np.ndarray) -> np.ndarray:
-    """tau = J^T (Lambda (a - J_dot q_dot) + J_bar^T h + f) + (1 - J^T J_bar^T) tau_0 (nv)."""
+         a: np.ndarray, f: np.ndarray, q_dot: np.ndarray, d_0: float = TAU_0) -> np.ndarray:
+    """tau = J^T (Lambda (a - J_dot q_dot) + J_bar^T h + f) + (1 - J^T J_bar^T) tau_0 (nv),
+    tau_0 = -d_0 q_dot."""
     Lam, J_bar = _operational(M, J)
-    return J.T @ (Lam @ (a - J_dot_q_dot) + J_bar.T @ h + f) + _null_damping(J, J_bar, q_dot)
+    return J.T @ (Lam @ (a - J_dot_q_dot) + J_bar.T @ h + f) + _null_damping(J, J_bar, q_dot,
+                                                                             d_0)
 
 
 def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndarray,
@@ -360,8 +414,11 @@ def _pinocchio_terms(model: pin.Model, data: pin.Data, frame_id: int, q: np.ndar
 def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
           scene: str = "", duration: float | None = None,
           drop: tuple[float, float] | None = None, guard: bool | None = None,
-          plant_params: str | None = None, q0: np.ndarray | None = None) -> Run:
-    """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end; ``duration``
+          plant_params: str | None = None, q0: np.ndarray | None = None,
+          f_d: float = F_D) -> Run:
+    """Run ``controller`` (one of CONTROLLERS) on ``table`` until the slide's end, pressing
+    the desired normal force ``f_d`` (N; the thresholds, the touchdown speed and the loss
+    rule's deflection follow it, ``touch_threshold``, ``compliance``); ``duration``
     (s) cuts the run short (counted as if the approach took GAP / DESCENT: the time a
     guarded approach takes beyond it is added, so guarded and unguarded runs of one
     ``duration`` cover the same slide); ``drop`` = (t, depth): the table top moves
@@ -375,15 +432,17 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     called (its integrator stays frozen) and the approach law takes the pad from where the
     contact was lost towards the table, the path and the orientation held, at the guarded
     approach's speed with that point as the expected surface (v_touch; DESCENT without the
-    guard); at the force TOUCH the tick resumes with held = 1, z = 0 and the desired force
-    ramped again from 0 over RAMP (the first touchdown's transition, R5).
+    guard); at the force ``touch_threshold(f_d)`` the tick resumes with held = 1, z = 0 and
+    the desired force ramped again from 0 over RAMP (the first touchdown's transition, R5).
 
     ``guard`` (default: for ``real`` only) takes the first approach through the touchdown
     mode (docs/real-contact.md, "Touchdown"): the guarded approach (``guarded_approach``, the
     effective mass from the generated ``dynamics`` at the start); the desired force then
-    ramps from 0 (the approach's push at touchdown, 0.1 N measured) with z = 0."""
+    ramps from 0 (the approach's push at touchdown, 0.1 N measured) with z = 0. The null
+    space's joint damping is ``null_damping_gain`` at the start, for every controller."""
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
+    f_d = _positive("f_d", f_d, "N")
     plant = plant_for(task, dataclasses.replace(table, gap=GAP), q0, plant_params=plant_params)
     model = task.robot.model
     data = model.createData()
@@ -404,7 +463,6 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     zeros6, zeros66, eye6 = np.zeros(6), np.zeros((6, 6)), np.eye(6)
     refusals = 0
     held, drift = True, 0.0  # the contact-loss rule's state (R4): held, m moved at low force
-    deflection = compliance(table) * F_D + LOSS_FLOOR  # m: the loss threshold (R4)
     t_ramp = 0.0  # s: the last (re)touchdown, where f_d's ramp starts
     p_prev, s_lost, p_lost = p0, 0.0, p0  # s_lost: m the re-approach moved from p_lost
     dropped = drop is None
@@ -413,7 +471,11 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         guard = controller == "real"
     dyn0 = module["dynamics"](q=plant.state().q, q_dot=plant.state().v)
     m_n = 1.0 / float(n @ (dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))[:3, :3] @ n)
-    v_touch = touchdown_speed(m_n, table) if guard else DESCENT
+    v_touch = touchdown_speed(m_n, table, f_d) if guard else DESCENT
+    touch = touch_threshold(f_d, 2 * m_n * v_touch / table.solref[0])  # N, the impact Z v
+    deflection = compliance(table, float(plant.mj.body_invweight0[plant.body_id, 0])) * f_d \
+        + LOSS_FLOOR  # m: the loss threshold (R4)
+    d_0 = null_damping_gain(dyn0["M"], dyn0["J"])  # N m s/rad
     Lambda_0 = np.linalg.inv(dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))  # the tick's
     s_ref, v_ref, a_ref = 0.0, DESCENT, 0.0  # the approach reference along n: m, m/s, m/s^2
     steps = int(round(total / DT))
@@ -427,7 +489,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         f_meas, contacts = plant.wrench()
         f_n = float(n @ f_meas[:3])
         R, p = plant.placement()
-        if "t" not in touchdown and f_n > TOUCH:
+        if "t" not in touchdown and f_n > touch:
             touchdown.update(t=t, p=p.copy())
             t_ramp = t
             late = max(0, k - int(round(GAP / DESCENT / DT))) if guard else 0
@@ -441,7 +503,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             p_d = p_c + off
             v_d = np.concatenate([v_off, np.zeros(3)])
             a_d = np.concatenate([a_off, np.zeros(3)])
-            f_d = F_D * min((t - t_ramp) / RAMP, 1.0)
+            f_d_t = f_d * min((t - t_ramp) / RAMP, 1.0)
             phase = "press" if t_s < 0 else path.phase(t_s)
         else:
             p_d = p0 + n * s_ref
@@ -449,18 +511,18 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             a_d = np.concatenate([n * a_ref, np.zeros(3)])
             s_ref += DT * v_ref
             v_ref, a_ref = guarded_approach(s_ref, v_touch) if guard else (DESCENT, 0.0)
-            f_d = 0.0
+            f_d_t = 0.0
             phase = "approach"
         e = np.concatenate([p_d - p, pin.log3(R0 @ R.T)])
         if phase != "approach":
-            if f_n < LOSS_FORCE:
+            if f_n < LOSS_FORCE * f_d:
                 drift += float(n @ (p - p_prev))
                 if held and drift > deflection:
                     held, losses, s_lost, p_lost = False, losses + 1, 0.0, p.copy()
             else:
                 drift = 0.0
-                if not held and f_n > TOUCH:  # re-touch: the first touchdown's transition (R5)
-                    held, t_ramp, z, f_d = True, t, np.zeros(r), 0.0
+                if not held and f_n > touch:  # re-touch: the first touchdown's transition (R5)
+                    held, t_ramp, z, f_d_t = True, t, np.zeros(r), 0.0
         if not dropped and phase != "approach" and t_s >= drop[0]:  # type: ignore[index]
             plant.mj.geom_pos[plant.table_geom] += n * drop[1]  # type: ignore[index]
             dropped = True
@@ -473,7 +535,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             v_m = v_d + np.concatenate([n * v_n, np.zeros(3)])
             tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
                        a_d + np.concatenate([n * a_n, np.zeros(3)]) + K_V * (v_m - theta)
-                       + K_P * np.concatenate([p_m - p, e[3:]]), zeros6, x.v)
+                       + K_P * np.concatenate([p_m - p, e[3:]]), zeros6, x.v, d_0)
         elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
@@ -481,10 +543,10 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             try:
                 out = module["tick_000_real"](
                     q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
-                    alpha_d=np.array([f_d, 0.0, 0.0]), z=z,
+                    alpha_d=np.array([f_d_t, 0.0, 0.0]), z=z,
                     k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
                     Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
-                    tau_0=-TAU_0 * x.v, e_x=e, d_f=d_f, k_f=k_f * f_d / F_D, z_max=REAL_Z_MAX,
+                    tau_0=-d_0 * x.v, e_x=e, d_f=d_f, k_f=k_f * f_d_t / F_D, z_max=REAL_Z_MAX,
                     k_t=np.array([REAL_K_T]),
                     held=np.full(r, float(held)))
                 z, tau, Lambda_0 = out["z_next"], out["tau"], out["Lambda_0"]
@@ -495,16 +557,16 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 dyn = module["dynamics"](q=x.q, q_dot=x.v)
                 theta = dyn["J"] @ x.v
                 tau = _osc(dyn["M"], dyn["h"], dyn["J"], dyn["J_dot_q_dot"],
-                           a_d + K_V * (v_d - theta) + K_P * e, zeros6, x.v)
+                           a_d + K_V * (v_d - theta) + K_P * e, zeros6, x.v, d_0)
             else:  # the fused tick: contact -> force_loop -> (24)'s PD -> (21), A = B = 1
                 try:
                     out = module["tick_000_pd"](
                         q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=PAD_INERTIA,
-                        alpha_d=np.array([f_d, 0.0, 0.0]), z=z, k_p=np.full(r, FORCE_KP),
+                        alpha_d=np.array([f_d_t, 0.0, 0.0]), z=z, k_p=np.full(r, FORCE_KP),
                         k_i=np.full(r, FORCE_KI), dt=np.array([DT]), Phi_e=zeros66,
                         b_e=zeros6, A=eye6, B=eye6, p_d=p_d, R_d=R0, v_d=v_d, a_d=a_d,
                         K_P_pose=np.full(6, K_P), K_V_pose=np.full(6, K_V),
-                        tau_0=-TAU_0 * x.v)
+                        tau_0=-d_0 * x.v)
                     z, tau = out["z_next"], out["tau"]
                 except StatusError as err:
                     tau, refusals = err.kept["tau_safe"], refusals + 1
@@ -515,25 +577,26 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
                 a = a_d + K_V * (v_d - twist) + K_P * e
                 force = zeros6
                 if phase != "approach":
-                    zn += DT * (f_d - f_n)
+                    zn += DT * (f_d_t - f_n)
                     a[:3] -= n * (n @ a[:3]) + K_V * n * (n @ twist[:3])
-                    force = np.concatenate([n * (f_d + FORCE_KP * (f_d - f_n)
+                    force = np.concatenate([n * (f_d_t + FORCE_KP * (f_d_t - f_n)
                                                  + FORCE_KI * zn), np.zeros(3)])
-                tau = _osc(M, h, J, Jdqd, a, force, x.v)
+                tau = _osc(M, h, J, Jdqd, a, force, x.v, d_0)
             else:
                 e_imp = e.copy()
                 if phase != "approach":
                     e_imp[:3] -= n * (n @ (p_d - np.asarray(touchdown["p"])))
                 Lam, J_bar = _operational(M, J)
                 K_imp, D_imp = impedance_gains(Lam)
-                F = K_imp * e_imp + D_imp * (v_d - twist) + np.concatenate([n * f_d, np.zeros(3)])
-                tau = J.T @ F + h + _null_damping(J, J_bar, x.v)
+                F = K_imp * e_imp + D_imp * (v_d - twist) + np.concatenate([n * f_d_t,
+                                                                            np.zeros(3)])
+                tau = J.T @ F + h + _null_damping(J, J_bar, x.v, d_0)
         if np.any(np.abs(tau) > limit):  # MuJoCo's qfrc_applied has no effort limit
             tau, saturated = np.clip(tau, -limit, limit), saturated + 1
         tilt = float(np.arccos(np.clip(R[:, 2] @ n, -1.0, 1.0)))
         e_t = (p_d - p) - n * (n @ (p_d - p))
         v_o = plant.jacobian()[:3] @ x.v  # the frame origin's velocity (on the pad's face)
-        log.add(t=t, phase=phase, f_n=f_n, f_d=f_d, f_meas=f_meas, path_error=np.linalg.norm(e_t),
+        log.add(t=t, phase=phase, f_n=f_n, f_d=f_d_t, f_meas=f_meas, path_error=np.linalg.norm(e_t),
                 tilt=tilt, contacts=contacts, height=float(n @ (p0 - p)) + GAP, tau=tau,
                 held=float(held), z=z.copy(), drift=drift,
                 slip=float(np.linalg.norm(v_o - n * (n @ v_o))))
@@ -542,20 +605,21 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         plant.step(tau)
         p_prev = p
     run = Run(controller, scene, log)
-    run.figures = figures(log, refusals, touchdown.get("t"))
+    run.figures = figures(log, refusals, touchdown.get("t"), f_d)
     run.figures["losses"] = float(losses)
     run.figures["saturated"] = float(saturated)
     if drop is not None:
-        run.figures.update(drop_figures(log, drop[0]))
+        run.figures.update(drop_figures(log, drop[0], f_d, touch))
     return run
 
 
-def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
-    """After a table drop ``t_drop`` s into the slide: the largest normal force (N), the time
-    from the drop until the normal force's 20 ms mean, once below F_D / 2, is back above it
-    (s; NaN if never), the re-touch peak (the largest normal force in the WINDOW ticks from the
-    first one above TOUCH after that, N) and the largest |z| of the normal force's integrator
-    (N s; the OSC's own integrator is not logged: 0)."""
+def drop_figures(log: Log, t_drop: float, f_d: float, touch: float) -> dict[str, float]:
+    """After a table drop ``t_drop`` s into the slide of a run at the desired force f_d (N):
+    the largest normal force (N), the time from the drop until the normal force's 20 ms mean,
+    once below f_d / 2, is back above it (s; NaN if never), the re-touch peak (the largest
+    normal force in the WINDOW ticks from the first one above ``touch`` (N) after that, N)
+    and the largest |z| of the normal force's integrator (N s; the OSC's own integrator is
+    not logged: 0)."""
     t = log["t"]
     after = np.zeros(t.size, bool)
     start = np.flatnonzero(log["phase"] == "line")
@@ -563,32 +627,32 @@ def drop_figures(log: Log, t_drop: float) -> dict[str, float]:
         after = t >= t[start[0]] + t_drop
     f_n = log["f_n"]
     f_mean = np.convolve(f_n, np.ones(WINDOW) / WINDOW, mode="full")[:f_n.size]
-    low = np.flatnonzero(after & (f_mean < F_D / 2))
-    back = np.flatnonzero(after & (f_mean > F_D / 2) & (np.arange(t.size) > (
+    low = np.flatnonzero(after & (f_mean < f_d / 2))
+    back = np.flatnonzero(after & (f_mean > f_d / 2) & (np.arange(t.size) > (
         low[0] if low.size else t.size)))
     t_0 = t[after][0] if after.any() else float("nan")
-    touch = np.flatnonzero(after & (f_n > TOUCH) & (np.arange(t.size) > (
+    retouch = np.flatnonzero(after & (f_n > touch) & (np.arange(t.size) > (
         low[0] if low.size else t.size)))
     return {"drop_peak_force": float(f_n[after].max()) if after.any() else float("nan"),
-            "drop_retouch_peak": float(f_n[touch[0]:touch[0] + WINDOW].max())
-            if touch.size else float("nan"),
+            "drop_retouch_peak": float(f_n[retouch[0]:retouch[0] + WINDOW].max())
+            if retouch.size else float("nan"),
             "drop_recovery": float(t[back[0]] - t_0) if back.size else float("nan"),
             "drop_z_peak": float(np.abs(np.array(log["z"])[after, 0]).max())
             if after.any() else float("nan")}
 
 
-def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
-    """The figures of a run over its slide ticks (module docstring); NaN where the run never
-    slid."""
+def figures(log: Log, refusals: int, t_touch: object, f_d: float = F_D) -> dict[str, float]:
+    """The figures of a run at the desired force f_d (N) over its slide ticks (module
+    docstring; the touchdown overshoot above f_d); NaN where the run never slid."""
     phase = log["phase"]
     sliding = (phase == "line") | (phase == "pause") | (phase == "circle")
-    f_n, f_d = log["f_n"], log["f_d"]
+    f_n, f_d_t = log["f_n"], log["f_d"]  # N per tick: the normal force, the ramped f_d
     kernel = np.ones(WINDOW) / WINDOW
     f_mean = np.convolve(f_n, kernel, mode="full")[:f_n.size]  # causal 20 ms mean
     f_mean[:WINDOW] = f_n[:WINDOW]
     late = sliding & (np.arange(f_n.size) >= WINDOW)
     nan = float("nan")
-    force_error = np.abs(f_mean - f_d)[late]
+    force_error = np.abs(f_mean - f_d_t)[late]
     out = {
         "force_error_mean": float(force_error.mean()) if late.any() else nan,
         "force_error_max": float(force_error.max()) if late.any() else nan,
@@ -604,7 +668,7 @@ def figures(log: Log, refusals: int, t_touch: object) -> dict[str, float]:
     tipped = np.flatnonzero(sliding & (log["tilt"] > np.radians(1.0)))
     first = np.flatnonzero(sliding)
     out["tip_1deg_at"] = float((tipped[0] - first[0]) * DT) if tipped.size else nan
-    overshoot = (f_n - F_D)[(phase == "press")]
+    overshoot = (f_n - f_d)[(phase == "press")]
     out["touchdown_overshoot"] = float(overshoot.max()) if overshoot.size else nan
     press = np.flatnonzero(phase == "press")[:WINDOW]
     out["touchdown_impact"] = float(f_n[press].max()) if press.size else nan
@@ -657,7 +721,7 @@ def _slide_cell(f: dict[str, float]) -> str:
 def markdown(runs: list[Run]) -> str:
     """The runs as issue 14's table: per cell the 20 ms-mean force error (mean / max, N), the
     path error (mean / max, mm), the largest tilt (degrees), the contact loss (%) and the
-    touchdown overshoot (largest force above 10 N while pressing, N)."""
+    touchdown overshoot (largest force above f_d while pressing, N)."""
     return scene_table(runs, _slide_cell)
 
 
@@ -696,10 +760,11 @@ def plot_runs(runs: list[Run], path: str | Path, title: str) -> Path:
                            label=f"{name} (shaded)" if ax is axes[0] else None)
     for ax in axes:
         ax.axvline(0.0, color="k", lw=0.8, label="touchdown" if ax is axes[0] else None)
-    axes[0].axhline(F_D, color="k", ls=":", lw=0.8, label="f_d = 10 N")
+    f_d = max(float(r.log["f_d"].max()) for r in runs)
+    axes[0].axhline(f_d, color="k", ls=":", lw=0.8, label=f"f_d = {f_d:g} N")
     axes[0].set_ylabel("normal force, 20 ms mean [N]")
     axes[0].set_ylim(top=max(1.1 * max(r.figures["touchdown_impact"] for r in runs), 25.0))
-    axes[0].set_title("normal force: touchdown, ramp to 10 N, then the slide")
+    axes[0].set_title(f"normal force: touchdown, ramp to {f_d:g} N, then the slide")
     axes[0].legend(fontsize=8, ncol=3, loc="upper right")
     axes[1].set_ylabel("path error [mm]")
     axes[1].set_title("path error along the table")
@@ -835,12 +900,86 @@ def spread_markdown(module: GeneratedModule, task: Task, reps: int = 5,
     return "\n".join(lines)
 
 
+# docs/mujoco.md, "Other robots": arms the harness was not tuned on, each holding
+# panda_plane's flat face (r = 3, normals in the tool frame) on a task file from OTHER_TASK,
+# started from its start_configuration (the xArm7 from a q_reference with the tool down: its
+# reference_configuration runs the line into a singularity). label -> (task name,
+# example-robot-data name, frame, q_reference or None).
+OTHER_ROBOTS: dict[str, tuple[str, str, str, list[float] | None]] = {
+    "UR5": ("ur5_plane", "ur5", "tool0", None),
+    "UR10": ("ur10_plane", "ur10_robot", "tool0", None),
+    "Kinova Jaco": ("kinova_plane", "kinova", "j2s6s200_end_effector", None),
+    "xArm7": ("xarm_plane", "xarm7", "link_eef", [0.0, 0.2, 0.0, 0.7, 0.0, 0.5, 0.0]),
+}
+OTHER_TASK = """name = "{name}"
+[robot]
+example_robot_data = "{robot}"
+frame = "{frame}"{reference}
+[contact]
+frame = "{frame}"
+normals = [[0.0, 0.0, 1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0],
+           [0.0, 0.0, 0.0, 0.0, 1.0, 0.0]]
+[codegen]
+functions = {functions}
+"""
+OTHER_FUNCTIONS = ("dynamics", "contact", "tick_000_real", "tick_000_pd")  # what slide calls
+
+
+def other_robot_task(label: str, folder: Path,
+                     functions: Sequence[str] = OTHER_FUNCTIONS) -> Path:
+    """OTHER_ROBOTS[label]'s task file, written into ``folder`` (its path)."""
+    if label not in OTHER_ROBOTS:
+        raise ValueError(f"robot must be one of {tuple(OTHER_ROBOTS)}, got {label!r}")
+    name, robot, frame, reference = OTHER_ROBOTS[label]
+    path = Path(folder) / f"{name}.toml"
+    path.write_text(OTHER_TASK.format(
+        name=name, robot=robot, frame=frame, functions=json.dumps(list(functions)),
+        reference="" if reference is None else f"\nq_reference = {reference}"))
+    return path
+
+
+def _other_cell(f: dict[str, float]) -> str:
+    """One cell of ``other_robots_markdown`` (the Panda table's figures, in degrees)."""
+    cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
+            f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
+            f"{np.degrees(f['tilt_max']):.2f}°, {100 * f['contact_loss']:.0f} %, "
+            f"{f['touchdown_overshoot']:+.2f} N")
+    if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:
+        past = "past 45° " if f["tilt_max"] > np.pi / 4 else ""
+        cell += f"; {past}{f['slide_time']:.2f} s into the slide (stopped)"
+    return cell
+
+
+def other_robots_markdown(folder: Path, scenes: Sequence[str] = ("mu=0", "mu=0.3"),
+                          controllers: Sequence[str] = CONTROLLERS) -> str:
+    """docs/mujoco.md's "Other robots" table: each OTHER_ROBOTS arm's task written and
+    generated into ``folder``, every controller's full slide in each scene from the task's
+    start_configuration; a row per (robot, scene), ``_other_cell`` per controller."""
+    from ...derive.codegen import generate
+    from ...derive.task import load_task
+    from ..core import load
+
+    lines = ["| robot, scene | " + " | ".join(controllers) + " |",
+             "|---|" + "---|" * len(controllers)]
+    for label in OTHER_ROBOTS:
+        task = load_task(other_robot_task(label, folder))
+        module = load(generate(task, Path(folder) / task.name))
+        for scene in scenes:
+            cells = [_other_cell(slide(module, task, c, SCENES[scene], scene).figures)
+                     for c in controllers]
+            mu = scene.replace("mu=", "μ = ")
+            lines.append(f"| {label}, {mu} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main() -> None:
     """``python -m hybridgen.runtime.scenarios.mujoco_contact [FOLDER]``: the full table on
     generated/panda_plane and the contact-loss runs, printed as markdown (about three
     minutes); with FOLDER, one figure per scene (``plot_runs``) written there.
     ``... mujoco_contact --spread [REPS]``: ``spread_markdown`` only (REPS default 5; about
-    2 s per run, 16 REPS runs)."""
+    2 s per run, 16 REPS runs). ``... mujoco_contact --other-robots FOLDER``:
+    ``other_robots_markdown`` only, the task files and code written into FOLDER (about two
+    minutes)."""
     from ...derive.task import load_task
     from ..core import load
 
@@ -849,6 +988,12 @@ def main() -> None:
     if sys.argv[1:2] == ["--spread"]:
         reps = int(sys.argv[2]) if len(sys.argv) > 2 else 5
         print(spread_markdown(load(root / "generated" / "panda_plane"), task, reps))
+        return
+    if sys.argv[1:2] == ["--other-robots"]:
+        if len(sys.argv) != 3:
+            raise SystemExit("usage: ... mujoco_contact --other-robots FOLDER")
+        Path(sys.argv[2]).mkdir(parents=True, exist_ok=True)
+        print(other_robots_markdown(Path(sys.argv[2])))
         return
     runs = table(load(root / "generated" / "panda_plane"), task,
                  progress=lambda r: print(r.scene, r.controller, r.figures, flush=True))
