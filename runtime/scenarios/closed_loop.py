@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -310,6 +311,26 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
     return summary
 
 
+LIGHT_PLATE = (1.0, 2000.0, 60.0)  # kg, N/m, N s/m: the plate of 004's push loops
+PUSH_FORCE_GAIN = 2.0  # 1/s: the push loops' integral gain on the contact force error (u_f)
+
+
+def _light_plate_push(scenario: Callable[..., Log], function: str, task: Task,
+                      module: GeneratedModule, normal: Sequence[float], dt: float,
+                      duration: float) -> tuple[Log, Summary, np.ndarray]:
+    """004's push (``scenario``: push_scenario or wrist_push_scenario) on the LIGHT_PLATE,
+    which the controller does not model, sliding along -``normal`` (the contact normal,
+    world), with the loops' gains K_P, K_V: its log, the Summary of ``function`` with the
+    gains and no results yet, and the mask of the samples after 0.6 ``duration`` (s), where
+    the notes read the settled push."""
+    plate = TranslatingEnvironment(*LIGHT_PLATE, -np.asarray(normal))
+    log = scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V,
+                   force_gain=PUSH_FORCE_GAIN)
+    summary = Summary(task.name, function, dt, duration,
+                      {"k_p": K_P, "k_v": K_V, "force_gain": PUSH_FORCE_GAIN}, log["t"])
+    return log, summary, log["t"] > 0.6 * duration
+
+
 def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
                      duration: float) -> Summary:
     """004's push on a light plate (1 kg, 2000 N/m, 60 N s/m) the controller does not model,
@@ -321,13 +342,10 @@ def unknown_env_loop(task: Task, module: GeneratedModule, dt: float,
     if "tick_004" not in module:
         raise NotSimulable(f"task '{task.name}': the push runs 004's fused tick; add "
                            "\"tick_004\" to functions (beside unknown_env_control)")
-    plate = TranslatingEnvironment(1.0, 2000.0, 60.0, -np.asarray(contact.normals[0]))
-    log = push_scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V)
-    summary = Summary(task.name, "unknown_env_control", dt, duration,
-                      {"k_p": K_P, "k_v": K_V, "force_gain": 2.0}, log["t"])
+    log, summary, late = _light_plate_push(push_scenario, "unknown_env_control", task, module,
+                                           contact.normals[0], dt, duration)
     summary.identities["(14) |a1 - u_m| / |.|"] = log["motion_residual"]
     summary.identities["(15) |f2 + Phi22^-1 a2 - u_f| / |.|"] = log["force_residual"]
-    late = log["t"] > 0.6 * duration
     summary.notes.append(f"motion channel |Pi e| after {0.6 * duration:.2f} s "
                          f"{log['motion_channel_error'][late].max():.1e}; |alpha - 15 N| "
                          f"{np.abs(log['alpha'][late] - 15.0).max():.2f} N")
@@ -348,13 +366,10 @@ def wrist_loop(task: Task, module: GeneratedModule, dt: float, duration: float) 
     if "wrist_tick" not in module:
         raise NotSimulable(f"task '{task.name}': the wrist push runs 004's fused tick; add "
                            "\"wrist_tick\" to functions (beside wrist_control)")
-    plate = TranslatingEnvironment(1.0, 2000.0, 60.0, -np.asarray(contact.normals[0]))
-    log = wrist_push_scenario(module, task, plate, duration=duration, dt=dt, kp=K_P, kd=K_V)
-    summary = Summary(task.name, "wrist_control", dt, duration,
-                      {"k_p": K_P, "k_v": K_V, "force_gain": 2.0}, log["t"])
+    log, summary, late = _light_plate_push(wrist_push_scenario, "wrist_control", task, module,
+                                           contact.normals[0], dt, duration)
     summary.identities["(14) |a1 - u_m*| / |.| (realised f^r)"] = log["motion_residual"]
     summary.identities["(15) |f2 + Phi22^-1 a2 - u_f*| / |.|"] = log["force_residual"]
-    late = log["t"] > 0.6 * duration
     summary.notes.append(
         f"after {0.6 * duration:.2f} s: inner loop |f^r - f^r_cmd| "
         f"{log['inner_force_error'][late].max():.1e} N (N m), |f2 + Phi22^-1 a2 - u_f| "
