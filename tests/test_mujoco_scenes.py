@@ -325,15 +325,8 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
     substep and the two differed by up to 2.4e-4; docs/mujoco.md)."""
     import pinocchio as pin
 
+    from hybridgen.runtime.scenarios import mujoco_contact as mc  # the rod scene's gains
     from hybridgen.runtime.scenarios.common import pose_error
-    from hybridgen.runtime.scenarios.mujoco_contact import (
-        DT,
-        FORCE_KI,
-        FORCE_KP,
-        K_P,
-        K_V,
-        TAU_0,
-    )
 
     task = load_task(ROOT / "tasks" / "panda_rod.toml")
     module = load(ROOT / "generated" / "panda_rod")
@@ -360,13 +353,13 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
         pin.framesForwardKinematics(model, data, x.q)
         e = pose_error(s.p_d, s.R_d, data.oMf[task.robot.frame_id].homogeneous)
         fl = module["force_loop"](f_meas=f_meas, theta=c["theta"], N=c["N"], Lambda_0o=zeros66,
-                                  alpha_d=s.alphas, z=z, k_p=np.full(2, FORCE_KP),
-                                  k_i=np.full(2, FORCE_KI), dt=np.array([DT]))
-        u = s.a_d + K_V * (s.v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
+                                  alpha_d=s.alphas, z=z, k_p=np.full(2, mc.FORCE_KP),
+                                  k_i=np.full(2, mc.FORCE_KI), dt=np.array([mc.DT]))
+        u = s.a_d + mc.K_V * (s.v_d - c["theta"]) + mc.K_P * e - c["T_dot_beta"]
         ref = module["decoupled_control"](
             q=x.q, q_dot=x.v, **geometry, Phi_e=zeros66, b_e=zeros6, A=L0,
             B=np.linalg.inv(L0), theta_dot_prime_u=u, f_c_u=fl["f_c_u"],
-            tau_0=-TAU_0 * x.v)["tau"]
+            tau_0=-mc.TAU_0 * x.v)["tau"]
         worst = max(worst, rel_err(tau, ref))
         lag = max(lag, float(np.abs(e_mujoco - e).max()))
         z = fl["z_next"]
