@@ -16,12 +16,12 @@ import pytest
 from hybridgen.derive.codegen import sx_operation_count
 from hybridgen.derive.schemes import DERIVATIONS
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime import InputError, load
 from hybridgen.runtime.core.contract import STATUS_BY_LABEL
 from hybridgen.runtime.scenarios.common import pose_error
 from hybridgen.runtime.scenarios.contact import contact_acceleration
 
-from conftest import record_error
+from conftest import record_error, status_call
 from reference import PANDA_READY, rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,6 +32,12 @@ STATES = 16
 def push():
     return (load_task(ROOT / "tasks" / "panda_push.toml"),
             load(ROOT / "generated" / "panda_push"))
+
+
+@pytest.fixture(scope="module")
+def tick(push):
+    """panda_push's generated tick_004."""
+    return push[1]["tick_004"]
 
 
 def _previous(module, rng: np.random.Generator) -> dict:
@@ -77,18 +83,10 @@ def _tick_inputs(x: dict) -> dict:
     return {k: v for k, v in x.items() if not k.startswith("_")}
 
 
-def _call(fn, values):
-    try:
-        out = fn(**values)
-    except (StatusError, InputError) as err:
-        return fn.last_status, dict(err.kept)
-    return fn.last_status, out
-
-
 def _separate(module, x: dict):
     """The push tick as separate calls and numpy (push_scenario's controller before the
     fused tick): the status the first refusal, else the largest code."""
-    status, c = _call(module["contact"], {k: x[k] for k in ("q", "q_dot", "v_e")})
+    status, c = status_call(module["contact"], {k: x[k] for k in ("q", "q_dot", "v_e")})
     if status < 0:
         return status, {}
     S1, T2 = c["T"], c["N"].reshape(6, -1)
@@ -98,9 +96,9 @@ def _separate(module, x: dict):
     feedforward = contact_acceleration({"Phi_r": x["Phi_r_prev"]}, x["_T2"], x["_u_f"],
                                        x["f_meas"])
     u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
-    s_u, out = _call(module["unknown_env_control"],
-                     {"q": x["q"], "q_dot": x["q_dot"], "S1": S1, "T2": T2, "u_m": u_m,
-                      "u_f": x["u_f"], "tau_0": x["tau_0"]})
+    s_u, out = status_call(module["unknown_env_control"],
+                           {"q": x["q"], "q_dot": x["q_dot"], "S1": S1, "T2": T2, "u_m": u_m,
+                            "u_f": x["u_f"], "tau_0": x["tau_0"]})
     if s_u < 0:
         return s_u, out
     return max(status, s_u), {
@@ -120,18 +118,25 @@ def _clip_share(module, x: dict, out: dict, T2: np.ndarray) -> np.ndarray:
     return S2 @ T2.T @ J @ np.linalg.solve(M, out["tau"] - out["tau_unsaturated"])
 
 
-def test_tick_004_equals_the_separate_calls(push):
+def _law_and_clip_share(module, x: dict, out: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(Phi^r T2 u_f, S2 T2^T J M^-1 (tau - tau_unsaturated)) at tick_004's outputs T2 and
+    Phi_r (6, 6x6): the state the law alone writes (6) and what the clip adds to it (6,
+    ``_clip_share``)."""
+    T2 = np.reshape(out["T2"], (6, -1))
+    return np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"], _clip_share(module, x, out, T2)
+
+
+def test_tick_004_equals_the_separate_calls(push, tick):
     """Every output of tick_004 against the separate assembly (pivot_ratio: the fused one
     also holds S1^T S1's and contact's pivots, so only its status is compared), 1e-12
     relative, same statuses; the first sample (zero state) has no feed-forward."""
     _, module = push
-    tick = module["tick_004"]
     rng = np.random.default_rng(4)
     worst, statuses = 0.0, []
     for k in range(STATES):
         x = _inputs(module, rng, first=k == 0)
         status, ref = _separate(module, x)
-        fused_status, out = _call(tick, _tick_inputs(x))
+        fused_status, out = status_call(tick, _tick_inputs(x))
         assert fused_status == status >= 0, (k, fused_status, status)
         statuses.append(status)
         assert set(out) == {p.name for p in tick.outputs}
@@ -146,26 +151,23 @@ def test_tick_004_equals_the_separate_calls(push):
     assert statuses.count(0) >= STATES // 4, statuses
 
 
-def test_tick_004_state_follows_the_applied_torque(push):
+def test_tick_004_state_follows_the_applied_torque(push, tick):
     """On a clipped tick (gains 100 times the scenario's: SATURATED) the state Phi_r_T2_u_f is
     Phi^r T2 u_f plus S2 T2^T J M^-1 (tau - tau_unsaturated), the wrench along T2 the robot
     applies, not the law's u_f (the former C returned Phi^r T2 u_f whatever the clip, and
     the next tick's feed-forward predicted a plate acceleration no torque produced); on an
     unclipped tick it is Phi^r T2 u_f bit for bit in the relation of the separate calls."""
     _, module = push
-    tick = module["tick_004"]
     rng = np.random.default_rng(8)
     seen = 0
     for _ in range(6):
         x = _inputs(module, rng)
         x.update(K_P_pose=np.full(6, 4e4), K_V_pose=np.full(6, 4e3))
-        status, out = _call(tick, _tick_inputs(x))
+        status, out = status_call(tick, _tick_inputs(x))
         if status != STATUS_BY_LABEL["SATURATED"].code:
             continue
         seen += 1
-        T2 = np.reshape(out["T2"], (6, -1))
-        law = np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"]
-        share = _clip_share(module, x, out, T2)
+        law, share = _law_and_clip_share(module, x, out)
         assert np.abs(share).max() > 1e-3 * np.abs(law).max()  # the clip matters
         assert rel_err(out["Phi_r_T2_u_f"], law + share) < 1e-10
     assert seen >= 3, seen
@@ -193,13 +195,11 @@ def test_tick_004_state_follows_a_rate_limited_command_without_gravity(push, tmp
         x = _inputs(module, rng)
         law = tick(**_tick_inputs(x), tau_prev=np.zeros(7), dt=np.array([0.1]))
         for tau_prev, dt in ((np.zeros(7), 1e-3), (law["tau_unsaturated"], 0.1)):
-            status, out = _call(tick, {**_tick_inputs(x), "tau_prev": tau_prev,
-                                       "dt": np.array([dt])})
+            status, out = status_call(tick, {**_tick_inputs(x), "tau_prev": tau_prev,
+                                             "dt": np.array([dt])})
             if status < 0:
                 continue
-            T2 = np.reshape(out["T2"], (6, -1))
-            base = np.reshape(out["Phi_r"], (6, 6)) @ T2 @ x["u_f"]
-            share = _clip_share(module, x, out, T2)
+            base, share = _law_and_clip_share(module, x, out)
             assert rel_err(out["Phi_r_T2_u_f"], base + share) < 1e-10
             if np.array_equal(out["tau"], out["tau_unsaturated"]):
                 free += 1
@@ -209,12 +209,11 @@ def test_tick_004_state_follows_a_rate_limited_command_without_gravity(push, tmp
     assert clipped >= 4 and free >= 1, (clipped, free)
 
 
-def test_tick_004_with_a_normal_force_sensor_is_the_alpha_form(push):
+def test_tick_004_with_a_normal_force_sensor_is_the_alpha_form(push, tick):
     """f_meas = T2 alpha (a sensor of the normal force only): the feed-forward is the previous
     sample's S2 a2 with a2 = Phi22^r (u_f - alpha) by (15) (Phi^r T2 = S2 Phi22^r), 1e-12
     relative on 8 seeded states."""
     _, module = push
-    tick = module["tick_004"]
     rng = np.random.default_rng(6)
     worst = 0.0
     for _ in range(8):
@@ -230,12 +229,11 @@ def test_tick_004_with_a_normal_force_sensor_is_the_alpha_form(push):
     assert worst < 1e-12, worst
 
 
-def test_tick_004_refuses_what_its_stages_refuse(push):
+def test_tick_004_refuses_what_its_stages_refuse(push, tick):
     """A refusal of contact or unknown_env_control is the fused tick's, with tau_safe kept;
     the tick's own checks refuse a desired orientation that is no rotation, negative gains
     (INVALID_INPUT) and a rotation error near pi (SINGULAR)."""
     _, module = push
-    tick = module["tick_004"]
     rng = np.random.default_rng(5)
     base = _inputs(module, rng)
     for what, change in [("NaN q_dot (contact)", {"q_dot": np.full(7, np.nan)}),
@@ -244,7 +242,7 @@ def test_tick_004_refuses_what_its_stages_refuse(push):
                          ("NaN tau_0 (unknown_env_control)", {"tau_0": np.full(7, np.nan)})]:
         x = {**base, **change}
         status, ref = _separate(module, x)
-        fused_status, out = _call(tick, _tick_inputs(x))
+        fused_status, out = status_call(tick, _tick_inputs(x))
         assert status < 0 and fused_status == status, (what, fused_status, status)
         if "tau_safe" in ref:
             assert rel_err(out["tau_safe"], ref["tau_safe"]) < 1e-12, what
@@ -253,18 +251,17 @@ def test_tick_004_refuses_what_its_stages_refuse(push):
     for what, change, label in [("R_d not a rotation", {"R_d": 2.0 * np.eye(3)}, "INVALID_INPUT"),
                                 ("negative K_P_pose", {"K_P_pose": -np.ones(6)}, "INVALID_INPUT"),
                                 ("rotation error at pi", {"R_d": flip}, "SINGULAR")]:
-        fused_status, out = _call(tick, _tick_inputs({**base, **change}))
+        fused_status, out = status_call(tick, _tick_inputs({**base, **change}))
         assert fused_status == STATUS_BY_LABEL[label].code, (what, fused_status)
         assert set(out) == {"tau_safe"}, what
 
 
-def test_a_failed_condition_is_named_alone(push):
+def test_a_failed_condition_is_named_alone(push, tick):
     """tick_004 has two condition outputs (orthogonality: S1^T T2 = 0, rotation: R_d is one);
     an R_d that is no rotation is refused naming rotation and its value, not both (the error
     listed every condition output of the function, so it did not say which failed), on both
     call paths and in a batch."""
     _, module = push
-    tick = module["tick_004"]
     x = _tick_inputs({**_inputs(module, np.random.default_rng(5)), "R_d": 2.0 * np.eye(3)})
     message = (r"tick_004: a precondition on the inputs does not hold \(the condition output "
                r"rotation = -?\d[\d.e+-]* is not > 0; see its doc")
