@@ -13,7 +13,7 @@ import pytest
 
 from reference import example_robots
 
-TASKS = Path(__file__).resolve().parents[1] / "tasks"
+ROOT = Path(__file__).resolve().parents[1]
 
 # (task, function) looked up as module[function] during the session: tests/test_coverage.py
 # fails for a generated function no test looks up (a lookup is how a test calls one; the C
@@ -55,7 +55,7 @@ def pytest_collection_modifyitems(session, config, items):
 def _q_reference(name: str) -> tuple[float, ...]:
     from hybridgen.derive.task import load_task
 
-    q = load_task(TASKS / f"{name}.toml").q_reference
+    q = load_task(ROOT / "tasks" / f"{name}.toml").q_reference
     assert q is not None, f"tasks/{name}.toml declares no robot.q_reference"
     return q
 
@@ -64,6 +64,34 @@ def q_reference(name: str) -> np.ndarray:
     """tasks/<name>.toml's robot.q_reference (nq, rad or m; a fresh array each call): the
     tests start where the task says its contact is met, not from a copy of it."""
     return np.array(_q_reference(name))
+
+
+@pytest.fixture(scope="module")
+def tasks(request):
+    """{name: Task} of tasks/<name>.toml for each name in the test module's TASKS."""
+    from hybridgen.derive.task import load_task
+
+    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in request.module.TASKS}
+
+
+@pytest.fixture(scope="module")
+def modules(request):
+    """{name: GeneratedModule} of generated/<name>/ for each name in the test module's TASKS."""
+    from hybridgen.runtime import load
+
+    return {name: load(ROOT / "generated" / name) for name in request.module.TASKS}
+
+
+def status_call(fn, values: dict) -> tuple[int, dict]:
+    """(status, outputs) of ``fn(**values)``: a refused call's outputs are the ones it kept
+    (tau_safe, or none) instead of an exception."""
+    from hybridgen.runtime import InputError, StatusError
+
+    try:
+        out = fn(**values)
+    except (StatusError, InputError) as err:
+        return fn.last_status, dict(err.kept)
+    return fn.last_status, out
 
 
 # (robot, quantity) -> [worst relative error, number of states]; printed in the summary.
@@ -105,7 +133,7 @@ def rank_modules(tmp_path_factory):
     from hybridgen.derive.task import load_task
     from hybridgen.runtime import load
 
-    base = load_task(Path(__file__).resolve().parents[1] / "tasks" / "ur5.toml")
+    base = load_task(ROOT / "tasks" / "ur5.toml")
     out = {}
     root = tmp_path_factory.mktemp("ranks")
     for r in range(1, 6):

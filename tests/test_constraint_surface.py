@@ -39,16 +39,7 @@ EXAMPLES = {  # task, reference q, a point inside the domain to sample around
     "ur5_figure8": (UR5_PLANE_Q, PLANE_U),
     "jaco_sphere": (JACO_SPHERE_Q, np.zeros(3)),  # continuous joints: q of 9, (cos, sin)
 }
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in EXAMPLES}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in EXAMPLES}
+TASKS = tuple(EXAMPLES)  # the tasks and modules fixtures' (conftest)
 
 
 def _states(task, rng, count, spread=0.1):

@@ -34,17 +34,8 @@ CASES = {  # task: (q near the reference point, s at the reference point, s spre
     "panda_rigid_plane": (np.array([0, -0.3, 0, -2.2, 0, 2.0, 0.785]),
                           np.array([0.48, 0.0, 0.0]), 0.05),
 }
+TASKS = tuple(CASES)  # the tasks and modules fixtures' (conftest)
 STATES = 12
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CASES}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in CASES}
 
 
 def _params(task) -> dict[str, np.ndarray]:
@@ -52,22 +43,27 @@ def _params(task) -> dict[str, np.ndarray]:
     return {"env_params": np.array(spec.defaults)} if spec.params else {}
 
 
+def states_on_environment(task, seed: int, count: int,
+                          rate: float) -> tuple[CoupledPlant, list[State]]:
+    """The task's CoupledPlant and ``count`` seeded states on its constraint (9): s within
+    CASES' spread of the reference s, q at Gamma(s) by Newton from the previous state's,
+    random joint rates (standard deviation ``rate``, rad/s or m/s) projected onto
+    J q_dot = T s_dot."""
+    q_ref, s_ref, spread = CASES[task.name]
+    plant = CoupledPlant(task.robot.model, SpecEnvironment(task.environment), task.robot.frame)
+    rng = np.random.default_rng(seed)
+    xs, q = [], q_ref
+    for _ in range(count):
+        s = s_ref + spread * rng.uniform(-1, 1, task.environment.e)
+        q = robot_on_environment(plant, s, q)
+        xs.append(plant.consistent_state(q, rate * rng.standard_normal(task.robot.nv), s))
+    return plant, xs
+
+
 @pytest.fixture(scope="module")
 def states(tasks):
     """{task: (plant, [State])}: seeded states on the constraint (9)."""
-    out = {}
-    for name, task in tasks.items():
-        q_ref, s_ref, spread = CASES[name]
-        plant = CoupledPlant(task.robot.model, SpecEnvironment(task.environment),
-                             task.robot.frame)
-        rng = np.random.default_rng(3)
-        xs, q = [], q_ref
-        for _ in range(STATES):
-            s = s_ref + spread * rng.uniform(-1, 1, task.environment.e)
-            q = robot_on_environment(plant, s, q)
-            xs.append(plant.consistent_state(q, 0.5 * rng.standard_normal(task.robot.nv), s))
-        out[name] = (plant, xs)
-    return out
+    return {name: states_on_environment(task, 3, STATES, 0.5) for name, task in tasks.items()}
 
 
 def _solve(plant: CoupledPlant, x: State, u: np.ndarray, Y: np.ndarray):

@@ -16,7 +16,6 @@ import pytest
 from hybridgen.derive.codegen import generate
 from hybridgen.derive.contact import ContactSpec
 from hybridgen.derive.models import load_urdf
-from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
 from hybridgen.runtime.scenarios.common import reference_configuration
@@ -46,19 +45,9 @@ from reference import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-CONTACT_TASKS = ["panda_rod", "panda_plane", "ur5_cone_groove", "ur5_edge", "panda_push"]
+TASKS = ["panda_rod", "panda_plane", "ur5_cone_groove", "ur5_edge", "panda_push"]
 MOVING = TranslatingEnvironment(2.0, 400.0, 5.0, [1.0, 0.0, 0.3],
                                 force=lambda t: 10.0 * np.sin(6.0 * t))
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CONTACT_TASKS}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in CONTACT_TASKS}
 
 
 def _near_ready(rng: np.random.Generator, robot) -> np.ndarray:
@@ -129,7 +118,7 @@ def _geometry_reference(spec, oMf: pin.SE3) -> tuple[str, np.ndarray]:
     return ("N" if spec.kind == "normals" else "T"), np.column_stack(cols)
 
 
-@pytest.mark.parametrize("name", CONTACT_TASKS + ["panda_plane_world"])
+@pytest.mark.parametrize("name", TASKS + ["panda_plane_world"])
 def test_contact_geometry_against_pinocchio(name, tasks, modules, world_normals):
     """N(q), T(q) from the task's constants moved by Pinocchio's SE3 actions of the frame
     placement (tool or world frame), N^T T = 0, theta = J q_dot - v_e, and T_dot_beta:

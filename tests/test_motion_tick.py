@@ -14,7 +14,6 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from test_closed_loop import _gravity_stiffness
-from test_ticks import _call
 
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import load
@@ -22,22 +21,12 @@ from hybridgen.runtime.core.contract import ROTATION_ERROR_MARGIN, STATUS_BY_LAB
 from hybridgen.runtime.scenarios.closed_loop import K_P, K_V, decoupled_loop
 from hybridgen.runtime.scenarios.common import pose_error
 
-from conftest import record_error
+from conftest import record_error, status_call
 from reference import PANDA_READY, random_spd, random_spsd, rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ("panda_rod", "panda_plane")
 STATES = 16
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in TASKS}
 
 
 def _placement(task, q):
@@ -76,7 +65,7 @@ def _law_outside(task, module, x):
     u = x["a_d"] + x["K_P_pose"] * e + x["K_V_pose"] * (x["v_d"] - c["theta"]) - c["T_dot_beta"]
     rest = {k: v for k, v in x.items() if k not in ("p_d", "R_d", "v_d", "a_d", "K_P_pose",
                                                      "K_V_pose")}
-    status, out = _call(module["tick_000"], {**rest, "theta_dot_prime_u": u})
+    status, out = status_call(module["tick_000"], {**rest, "theta_dot_prime_u": u})
     return status, {**out, "e": e, "theta_dot_prime_u": u}
 
 
@@ -91,7 +80,7 @@ def test_tick_000_pd_equals_tick_000_with_the_law_outside(name, tasks, modules):
     for _ in range(STATES):
         x = _inputs(task, rng)
         status, ref = _law_outside(task, module, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert fused_status == status >= 0
         statuses.append(status)
         assert set(out) == set(ref) | {"rotation"}
@@ -114,13 +103,13 @@ def test_tick_000_pd_refuses_a_wrapped_angle_and_a_non_rotation(tasks, modules):
     x = _inputs(task, np.random.default_rng(3))
     R = _placement(task, x["q"])[:3, :3]
     u = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
-    _, safe = _call(module["tick_000"], {**{k: v for k, v in x.items() if k not in (
+    _, safe = status_call(module["tick_000"], {**{k: v for k, v in x.items() if k not in (
         "p_d", "R_d", "v_d", "a_d", "K_P_pose", "K_V_pose")}, "theta_dot_prime_u": np.zeros(6)})
     accepted = refused = 0
     for phi in np.linspace(np.pi - 0.3, np.pi + 0.3, 121):
         R_d = pin.exp3(phi * u) @ R
         wrapped = 2 * np.pi - phi if phi > np.pi else phi
-        status, out = _call(tick, {**x, "R_d": R_d})
+        status, out = status_call(tick, {**x, "R_d": R_d})
         if wrapped <= np.pi - ROTATION_ERROR_MARGIN - 1e-9:
             assert status >= 0, phi
             assert np.linalg.norm(out["e"][3:]) <= np.pi - ROTATION_ERROR_MARGIN + 1e-12
@@ -133,7 +122,7 @@ def test_tick_000_pd_refuses_a_wrapped_angle_and_a_non_rotation(tasks, modules):
             refused += 1
     assert accepted >= 60 and refused >= 30
     for what, R_d in (("scaled", 1.01 * R), ("reflection", -R), ("zero", np.zeros((3, 3)))):
-        status, out = _call(tick, {**x, "R_d": R_d})
+        status, out = status_call(tick, {**x, "R_d": R_d})
         assert status == STATUS_BY_LABEL["INVALID_INPUT"].code, what
         assert rel_err(out["tau_safe"], safe["tau_safe"]) < 1e-12, what
 

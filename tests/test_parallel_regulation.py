@@ -10,7 +10,6 @@ with a gravity error, removed by the adaptive law). Parametrised by task name on
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import casadi as cs
 import numpy as np
@@ -19,15 +18,12 @@ import pytest
 
 from hybridgen.derive.robot import SymbolicRobot, effort_limits, joint_damping
 from hybridgen.derive.schemes.parallel_regulation import DT_MAX
-from hybridgen.derive.task import load_task
 from hybridgen.derive.task_space import joint_gravity_regressor as gravity_regressor
-from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime import InputError, StatusError
 from hybridgen.runtime.core.contract import NEAR_SINGULAR_THRESHOLD
 
 from conftest import record_error
 from reference import rel_err
-
-ROOT = Path(__file__).resolve().parents[1]
 
 Q_REF = {"ur5_parallel": np.array([0.3, -1.6, 1.6]),
          "panda_parallel": np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.785])}
@@ -37,16 +33,6 @@ GAINS = dict(k_P=2000.0, k_D=200.0, k_F=1.0, k_I=10.0)
 FILTER = dict(alpha=200.0, beta=200.0)
 D_N = 5.0
 DT = 1e-3
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in TASKS}
 
 
 # --- the independent reference ----------------------------------------------------------------

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -28,26 +27,15 @@ from test_task_space import (
 )
 
 from hybridgen.derive.robot import effort_limits, joint_damping
-from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime import InputError, StatusError
 
 from conftest import record_error
 from reference import rel_err
 
-ROOT = Path(__file__).resolve().parents[1]
+TASKS = tuple(CASES)  # the tasks and modules fixtures' (conftest)
 ID_GAINS = {"m_d": 1.0, "k_P": 2500.0, "k_D": 100.0, "k_F": 0.5, "k_I": 20.0}
 PB_GAINS = {"k_D": 200.0, "lambda_1": 40.0, "lambda_2": 0.04}
 K_N = 2.0
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CASES}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in CASES}
 
 
 def random_inputs(rng: np.random.Generator, x: np.ndarray, nv: int) -> dict[str, np.ndarray]:

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from hybridgen.derive.schemes import DERIVATIONS
-from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
 
 from conftest import record_error
@@ -19,16 +18,6 @@ from reference import pinocchio_reference, random_states, rel_err
 ROOT = Path(__file__).resolve().parents[1]
 TASKS = ["panda", "ur5", "double_pendulum"]
 N_STATES = 500
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in TASKS}
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
 
 
 @pytest.mark.parametrize("name", TASKS)

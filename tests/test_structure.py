@@ -11,14 +11,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
+from test_ticks import _inputs_000
 
 from hybridgen.derive.errors import TaskError
 from hybridgen.derive.schemes import DERIVATIONS, check_task
 from hybridgen.derive.structure import parse_structure
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime import load
 
-from reference import PANDA_READY, random_spd, random_spsd, rel_err
+from conftest import status_call
+from reference import rel_err
 
 ROOT = Path(__file__).resolve().parents[1]
 TASK = ROOT / "tasks" / "panda_rod.toml"
@@ -29,21 +31,6 @@ FOLDED = ("v_e", "Lambda_0o", "k_p", "k_i", "dt", "Phi_e", "b_e", "A", "B")
 @pytest.fixture(scope="module")
 def task():
     return load_task(TASK)
-
-
-def _inputs(task, rng):
-    """Valid inputs of tick_000 (tests/test_ticks.py's draw): q about the ready pose, random
-    rates, SPD Lambda_0o, A, B, PSD Phi_e, alpha_d >= 0 and stable gains."""
-    r = task.contact.rank
-    return {
-        "q": PANDA_READY + 0.3 * rng.standard_normal(7), "q_dot": rng.standard_normal(7),
-        "v_e": 0.1 * rng.standard_normal(6), "f_meas": 10.0 * rng.standard_normal(6),
-        "Lambda_0o": random_spd(rng, cond=10.0), "alpha_d": rng.uniform(1.0, 10.0, r),
-        "z": 0.1 * rng.standard_normal(r), "k_p": rng.uniform(-0.5, 0.5, r),
-        "k_i": rng.uniform(0.0, 10.0, r), "dt": np.array([1e-3]),
-        "Phi_e": random_spsd(rng, 3), "b_e": rng.standard_normal(6),
-        "A": random_spd(rng, cond=10.0), "B": random_spd(rng, cond=10.0),
-        "theta_dot_prime_u": rng.standard_normal(6), "tau_0": rng.standard_normal(7)}
 
 
 def _payload_inertia(task, q):
@@ -88,14 +75,6 @@ def _declared(task, structure, x):
     return {k: np.asarray(v, dtype=float).reshape(np.shape(x[k])) for k, v in values.items()}
 
 
-def _call(fn, values):
-    try:
-        out = fn(**values)
-    except (StatusError, InputError) as err:
-        return fn.last_status, dict(err.kept)
-    return fn.last_status, out
-
-
 def test_generated_special_tick_equals_tick_000(task):
     """panda_rod's tick_000_special (C) against its tick_000 (C) with the declared constants
     and Lambda_0o = the rod's inertia at R(q) (Pinocchio) passed: every output, 1e-12 relative
@@ -108,10 +87,10 @@ def test_generated_special_tick_equals_tick_000(task):
     rng = np.random.default_rng(183)
     worst, statuses = 0.0, []
     for _ in range(STATES):
-        x = _inputs(task, rng)
+        x = _inputs_000(task, rng)
         full = {**x, **_declared(task, task.structure, x)}
-        status, ref = _call(general, full)
-        s_status, out = _call(special, {p.name: x[p.name] for p in special.inputs})
+        status, ref = status_call(general, full)
+        s_status, out = status_call(special, {p.name: x[p.name] for p in special.inputs})
         assert s_status == status >= 0
         statuses.append(status)
         for key, value in out.items():
@@ -146,7 +125,7 @@ def test_declarations_fold_to_tick_000(label, task):
     rng = np.random.default_rng(184)
     worst = 0.0
     for _ in range(8):
-        x = _inputs(task, rng)
+        x = _inputs_000(task, rng)
         ref = general.call({**x, **_declared(t, structure, x)})
         out = special.call({n: x[n] for n in special.name_in()})
         worst = max(worst, *(rel_err(np.array(out[k]), np.array(ref[k])) for k in ref))

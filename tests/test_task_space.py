@@ -10,7 +10,6 @@ and against pinocchio.computeJointTorqueRegressor; the singular J_A refused with
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,26 +17,15 @@ import pytest
 
 from hybridgen.derive.errors import TaskError
 from hybridgen.derive.schemes import check_task
-from hybridgen.derive.task import load_task
-from hybridgen.runtime import StatusError, load
+from hybridgen.runtime import StatusError
 
 from conftest import record_error
 from reference import PANDA_READY, rel_err
 
-ROOT = Path(__file__).resolve().parents[1]
 UR5_REF = np.array([0.3, -1.6, 1.6])
 CASES = {"ur5_parallel": (UR5_REF, 0.6), "panda_parallel": (PANDA_READY, 0.3)}
+TASKS = tuple(CASES)  # the tasks and modules fixtures' (conftest)
 STATES = 20
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CASES}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in CASES}
 
 
 def random_states(name: str, seed: int, count: int = STATES):

@@ -6,22 +6,17 @@ SX operations than the separate ones together."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from hybridgen.derive.codegen import sx_operation_count
 from hybridgen.derive.schemes import DERIVATIONS
-from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, StatusError, load
 from hybridgen.runtime.scenarios.surfaces import numeric_surface
 from hybridgen.runtime.simulation import SurfacePlant
 
-from conftest import q_reference
+from conftest import q_reference, status_call
 from reference import PANDA_READY, random_spd, random_spsd, rel_err
 
-ROOT = Path(__file__).resolve().parents[1]
 TICKS = {"tick_000": ("contact", "force_loop", "decoupled_control"),
          "tick_001": ("surface_coordinates", "cole_control")}
 TASKS = {"panda_rod": "tick_000", "panda_plane": "tick_000", "ur5_figure8": "tick_001",
@@ -32,25 +27,6 @@ SURFACE_STATES = {  # task: (reference q, u to sample around) as in test_constra
     "ur5_sphere": (q_reference("ur5_sphere"), np.zeros(3)),
 }
 STATES = 16
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in TASKS}
-
-
-def _call(fn, values):
-    """(status, outputs): the outputs of a refused call are its kept tau_safe (or none)."""
-    try:
-        out = fn(**values)
-    except (StatusError, InputError) as err:
-        return fn.last_status, dict(err.kept)
-    return fn.last_status, out
 
 
 def _inputs_000(task, rng):
@@ -72,18 +48,18 @@ def _inputs_000(task, rng):
 def _three_calls(module, x):
     """The paper-000 tick as three calls, each stage fed the previous stages' outputs; the
     status of the tick: the first refusal, else the largest code."""
-    status, c = _call(module["contact"], {k: x[k] for k in ("q", "q_dot", "v_e")})
+    status, c = status_call(module["contact"], {k: x[k] for k in ("q", "q_dot", "v_e")})
     if status < 0:
         return status, {}
     fl_in = {k: x[k] for k in ("f_meas", "Lambda_0o", "alpha_d", "z", "k_p", "k_i", "dt")}
-    s_fl, fl = _call(module["force_loop"], {**fl_in, "theta": c["theta"], "N": c["N"]})
+    s_fl, fl = status_call(module["force_loop"], {**fl_in, "theta": c["theta"], "N": c["N"]})
     if s_fl < 0:
         return s_fl, {}
     d_in = {k: x[k] for k in ("q", "q_dot", "Phi_e", "b_e", "A", "B", "theta_dot_prime_u",
                               "tau_0")}
-    s_d, d = _call(module["decoupled_control"],
-                   {**d_in, "N": c["N"], "T": c["T"], "T_dot_beta": c["T_dot_beta"],
-                    "f_c_u": fl["f_c_u"]})
+    s_d, d = status_call(module["decoupled_control"],
+                         {**d_in, "N": c["N"], "T": c["T"], "T_dot_beta": c["T_dot_beta"],
+                          "f_c_u": fl["f_c_u"]})
     if s_d < 0:
         return s_d, d
     return max(status, s_fl, s_d), {**c, **fl, **d}
@@ -110,10 +86,10 @@ def _inputs_001(task, module, rng):
 
 
 def _two_calls(module, x):
-    status, sc = _call(module["surface_coordinates"], {k: x[k] for k in ("q", "q_dot")})
+    status, sc = status_call(module["surface_coordinates"], {k: x[k] for k in ("q", "q_dot")})
     if status < 0:
         return status, {}
-    s_c, c = _call(module["cole_control"], x)
+    s_c, c = status_call(module["cole_control"], x)
     return (s_c, c) if s_c < 0 else (max(status, s_c), {**sc, **c})
 
 
@@ -137,7 +113,7 @@ def test_fused_tick_equals_the_separate_calls(name, tasks, modules):
     for _ in range(STATES):
         x = _inputs(name, task, module, rng)
         status, ref = _separate(name, module, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert fused_status == status
         assert status >= 0
         statuses.append(status)
@@ -148,8 +124,9 @@ def test_fused_tick_equals_the_separate_calls(name, tasks, modules):
     assert statuses.count(0) >= STATES // 4  # OK states among the degraded (SATURATED) ones
 
 
-def _refusals_000(task):
-    """(what, change to valid inputs): each makes exactly one of the three calls refuse."""
+def contact_force_loop_refusals(task):
+    """(what, change to valid inputs of a 000 tick): each makes exactly one of its first two
+    stages, contact and force_loop, refuse."""
     r = task.contact.rank
     return [
         ("NaN in q_dot (contact)", {"q_dot": np.full(7, np.nan)}),
@@ -157,6 +134,13 @@ def _refusals_000(task):
         ("singular Lambda_0o (force_loop)", {"Lambda_0o": np.diag([1.0] * 5 + [0.0])}),
         ("pulling alpha_d on a unilateral contact (force_loop)",
          {"alpha_d": -np.ones(r)} if task.contact.unilateral else {"dt": np.array([-1.0])}),
+    ]
+
+
+def _refusals_000(task):
+    """(what, change to valid inputs): each makes exactly one of the three calls refuse."""
+    return [
+        *contact_force_loop_refusals(task),
         ("asymmetric A (decoupled_control)", {"A": np.eye(6) + np.triu(np.ones((6, 6)), 1)}),
         ("Phi_e not PSD (decoupled_control)", {"Phi_e": -np.eye(6)}),
     ]
@@ -180,7 +164,7 @@ def test_fused_tick_refuses_what_the_separate_calls_refuse(name, tasks, modules)
     for what, change in cases:
         x = {**_inputs(name, task, module, rng), **change}
         status, ref = _separate(name, module, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert status < 0, what
         assert fused_status == status, what
         if "tau_safe" in ref:

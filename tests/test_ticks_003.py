@@ -8,30 +8,17 @@ stage and its tau_safe, and fewer SX operations than the three kernels together.
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
+from test_dynamic_environment import CASES, states_on_environment
 
 from hybridgen.derive.codegen import sx_operation_count
 from hybridgen.derive.schemes import DERIVATIONS
-from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, StatusError, load
-from hybridgen.runtime.scenarios.environments import SpecEnvironment, robot_on_environment
-from hybridgen.runtime.simulation import CoupledPlant
 
-from conftest import q_reference, record_error
+from conftest import record_error, status_call
 from reference import rel_err
 
-ROOT = Path(__file__).resolve().parents[1]
-CASES = {  # task: (q near the reference point, s at the reference point, s spread), as
-    # tests/test_dynamic_environment.py
-    "ur5_crank": (q_reference("ur5_crank"), np.array([0.0, 0.0]), 0.4),
-    "ur5_spring_plate": (q_reference("ur5_spring_plate"),
-                         np.array([0.0, 0.421, 0.245, 0.0]), 0.03),
-    "panda_rigid_plane": (np.array([0, -0.3, 0, -2.2, 0, 2.0, 0.785]),
-                          np.array([0.48, 0.0, 0.0]), 0.05),
-}
+TASKS = tuple(CASES)  # the tasks and modules fixtures' (conftest), test_dynamic_environment's
 TICKS = [("ur5_crank", "force"), ("ur5_crank", "motion"), ("ur5_spring_plate", "force"),
          ("ur5_spring_plate", "motion"), ("panda_rigid_plane", "force")]
 LAW = {"force": "force_control", "motion": "motion_control"}
@@ -39,32 +26,11 @@ STATES = 16
 
 
 @pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in CASES}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in CASES}
-
-
-@pytest.fixture(scope="module")
 def states(tasks):
-    """{task: [(q, q_dot, s)]}: seeded states on the constraint (9), joint rates consistent."""
-    out = {}
-    for name, task in tasks.items():
-        q_ref, s_ref, spread = CASES[name]
-        plant = CoupledPlant(task.robot.model, SpecEnvironment(task.environment),
-                             task.robot.frame)
-        rng = np.random.default_rng(18)
-        xs, q = [], q_ref
-        for _ in range(STATES):
-            s = s_ref + spread * rng.uniform(-1, 1, task.environment.e)
-            q = robot_on_environment(plant, s, q)
-            x = plant.consistent_state(q, 0.2 * rng.standard_normal(task.robot.nv), s)
-            xs.append((x.q, x.v, x.y))
-        out[name] = xs
-    return out
+    """{task: [(q, q_dot, s)]}: seeded states on the constraint (9), joint rates consistent
+    (tests/test_dynamic_environment.py's tasks and states)."""
+    return {name: [(x.q, x.v, x.y) for x in states_on_environment(task, 18, STATES, 0.2)[1]]
+            for name, task in tasks.items()}
 
 
 def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
@@ -104,30 +70,21 @@ def _inputs(task, rng: np.random.Generator, state, law: str, k: int) -> dict:
     return x
 
 
-def _call(fn, values):
-    """(status, outputs): the outputs of a refused call are its kept tau_safe (or none)."""
-    try:
-        out = fn(**values)
-    except (StatusError, InputError) as err:
-        return fn.last_status, dict(err.kept)
-    return fn.last_status, out
-
-
 def _three_calls(module, law: str, x: dict):
     """The 003 tick as the scenario ran it: each stage fed the previous stages' outputs; the
     tick's status the first refusal, else the largest code; pivot_ratio the smallest."""
-    status, ec = _call(module["environment_coordinates"],
-                       {k: x[k] for k in ("q", "q_dot", "s_guess", "A")})
+    status, ec = status_call(module["environment_coordinates"],
+                             {k: x[k] for k in ("q", "q_dot", "s_guess", "A")})
     if status < 0:
         return status, {}
-    s_fm, fm = _call(module["filter_measures"], {"s": ec["s"], "v_m": ec["v"],
-                                                 "F_m": x["F_m"], "W": x["W"]})
+    s_fm, fm = status_call(module["filter_measures"], {"s": ec["s"], "v_m": ec["v"],
+                                                       "F_m": x["F_m"], "W": x["W"]})
     if s_fm < 0:
         return s_fm, {}
     fn = module[LAW[law]]
     rest = {k: v for k, v in x.items() if k in {p.name for p in fn.inputs}}
-    s_law, out = _call(fn, {**rest, "s": ec["s"], "s_dot": fm["s_dot"],
-                            "lambda_m": fm["lambda"]})
+    s_law, out = status_call(fn, {**rest, "s": ec["s"], "s_dot": fm["s_dot"],
+                                  "lambda_m": fm["lambda"]})
     if s_law < 0:
         return s_law, out
     pivot = min(ec["pivot_ratio"].item(), fm["pivot_ratio"].item(), out["pivot_ratio"].item())
@@ -146,7 +103,7 @@ def test_fused_tick_equals_the_separate_calls(name, law, tasks, modules, states)
     for k, state in enumerate(states[name]):
         x = _inputs(task, rng, state, law, k)
         status, ref = _three_calls(module, law, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert fused_status == status >= 0, (k, fused_status, status)
         statuses.append(status)
         short += out["converged"].item() == 0
@@ -191,7 +148,7 @@ def test_fused_tick_refuses_what_the_separate_calls_refuse(name, law, tasks, mod
     for what, change in _refusals(task, law):
         x = {**_inputs(task, rng, states[name][0], law, 0), **change}
         status, ref = _three_calls(module, law, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert status < 0, what
         assert fused_status == status, (what, fused_status, status)
         if "tau_safe" in ref:

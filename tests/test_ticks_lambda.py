@@ -8,37 +8,22 @@ refuses what those calls refuse, keeping the same tau_safe."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 from test_motion_tick import _inputs as _pd_inputs
 from test_motion_tick import _placement
-from test_ticks import _call
+from test_ticks import contact_force_loop_refusals
 
 from hybridgen.derive.codegen import sx_operation_count
 from hybridgen.derive.schemes import DERIVATIONS
-from hybridgen.derive.task import load_task
-from hybridgen.runtime import load
 from hybridgen.runtime.scenarios.common import pose_error
 
-from conftest import record_error
+from conftest import record_error, status_call
 from reference import rel_err
 
-ROOT = Path(__file__).resolve().parents[1]
 TASKS = ("panda_rod", "panda_plane")
 STATES = 16
 PD = ("p_d", "R_d", "v_d", "a_d", "K_P_pose", "K_V_pose")
-
-
-@pytest.fixture(scope="module")
-def tasks():
-    return {name: load_task(ROOT / "tasks" / f"{name}.toml") for name in TASKS}
-
-
-@pytest.fixture(scope="module")
-def modules():
-    return {name: load(ROOT / "generated" / name) for name in TASKS}
 
 
 def _inputs(task, rng):
@@ -51,16 +36,16 @@ def _four_calls(task, module, x):
     (its Lambda_0 output does not depend on A, B), force_loop, decoupled_control with
     A = Lambda_0, B = inv(Lambda_0) and thetadot'_u = a_d + K_P e + K_V (v_d - theta) - Tdb;
     the first refusal, else the largest code."""
-    status, c = _call(module["contact"], {k: x[k] for k in ("q", "q_dot", "v_e")})
+    status, c = status_call(module["contact"], {k: x[k] for k in ("q", "q_dot", "v_e")})
     if status < 0:
         return status, {}
     geometry = {"N": c["N"], "T": c["T"], "T_dot_beta": c["T_dot_beta"]}
     env = {"Phi_e": x["Phi_e"], "b_e": x["b_e"]}
     if "contact_dynamics" in module.functions:
-        s_l, cd = _call(module["contact_dynamics"], {"q": x["q"], "q_dot": x["q_dot"],
-                                                     "f": np.zeros(6), **geometry, **env})
+        s_l, cd = status_call(module["contact_dynamics"], {"q": x["q"], "q_dot": x["q_dot"],
+                                                           "f": np.zeros(6), **geometry, **env})
     else:
-        s_l, cd = _call(module["decoupled_control"], {
+        s_l, cd = status_call(module["decoupled_control"], {
             "q": x["q"], "q_dot": x["q_dot"], **geometry, **env, "A": np.eye(6),
             "B": np.eye(6), "theta_dot_prime_u": np.zeros(6), "f_c_u": np.zeros(6),
             "tau_0": np.zeros(7)})
@@ -70,10 +55,10 @@ def _four_calls(task, module, x):
     e = pose_error(x["p_d"], x["R_d"], _placement(task, x["q"]))
     u = x["a_d"] + x["K_P_pose"] * e + x["K_V_pose"] * (x["v_d"] - c["theta"]) - c["T_dot_beta"]
     fl_in = {k: x[k] for k in ("f_meas", "Lambda_0o", "alpha_d", "z", "k_p", "k_i", "dt")}
-    s_fl, fl = _call(module["force_loop"], {**fl_in, "theta": c["theta"], "N": c["N"]})
+    s_fl, fl = status_call(module["force_loop"], {**fl_in, "theta": c["theta"], "N": c["N"]})
     if s_fl < 0:
         return s_fl, {}
-    s_d, d = _call(module["decoupled_control"], {
+    s_d, d = status_call(module["decoupled_control"], {
         "q": x["q"], "q_dot": x["q_dot"], **geometry, **env, "A": L0, "B": np.linalg.inv(L0),
         "theta_dot_prime_u": u, "f_c_u": fl["f_c_u"], "tau_0": x["tau_0"]})
     if s_d < 0:
@@ -92,7 +77,7 @@ def test_tick_000_pd_lambda_equals_the_four_calls(name, tasks, modules):
     for _ in range(STATES):
         x = _inputs(task, rng)
         status, ref = _four_calls(task, module, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert fused_status == status >= 0
         statuses.append(status)
         assert len(out) == 19 and set(out) - {"rotation"} <= set(ref)
@@ -107,13 +92,8 @@ def test_tick_000_pd_lambda_equals_the_four_calls(name, tasks, modules):
 
 def _refusals(task):
     """(what, change to valid inputs): each makes exactly one of the four calls refuse."""
-    r = task.contact.rank
     return [
-        ("NaN in q_dot (contact)", {"q_dot": np.full(7, np.nan)}),
-        ("k_p outside the stability region (force_loop)", {"k_p": np.full(r, 1.5)}),
-        ("singular Lambda_0o (force_loop)", {"Lambda_0o": np.diag([1.0] * 5 + [0.0])}),
-        ("pulling alpha_d on a unilateral contact (force_loop)",
-         {"alpha_d": -np.ones(r)} if task.contact.unilateral else {"dt": np.array([-1.0])}),
+        *contact_force_loop_refusals(task),
         ("Phi_e not PSD (contact_dynamics, decoupled_control)", {"Phi_e": -np.eye(6)}),
         ("stretched arm: J M^-1 J^T singular", {"q": np.zeros(7)}),
     ]
@@ -131,11 +111,11 @@ def test_tick_000_pd_lambda_refuses_what_the_four_calls_refuse(name, tasks, modu
     for what, change in _refusals(task):
         x = {**_inputs(task, rng), **change}
         status, ref = _four_calls(task, module, x)
-        fused_status, out = _call(tick, x)
+        fused_status, out = status_call(tick, x)
         assert status < 0, what
         assert fused_status == status, what
         assert set(out) == {"tau_safe"} and np.isfinite(out["tau_safe"]).all(), (what, out)
-        pd_status, pd_out = _call(pd, {**x, "A": np.eye(6), "B": np.eye(6)})
+        pd_status, pd_out = status_call(pd, {**x, "A": np.eye(6), "B": np.eye(6)})
         assert pd_status < 0 and "tau_safe" in pd_out, what
         assert rel_err(out["tau_safe"], pd_out["tau_safe"]) < 1e-12, what
         if "tau_safe" in ref:
