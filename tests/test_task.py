@@ -28,6 +28,17 @@ PAYLOAD = ("[robot.payload]\nmass = 0.4\ncom = [0.0, 0.0, 0.0]\n"
            "inertia = [0.01, 0.01, 0.01, 0.0, 0.0, 0.0]\n")
 
 
+def _assert_task_error(tmp_path, text: str, message: str) -> None:
+    """check_task(load_task) of ``text`` written to tmp_path/task.toml raises a TaskError
+    whose message holds ``message`` and the file's path."""
+    path = tmp_path / "task.toml"
+    path.write_text(text)
+    with pytest.raises(TaskError) as err:
+        check_task(load_task(path))
+    assert message in str(err.value)
+    assert str(path) in str(err.value)
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -83,12 +94,7 @@ PAYLOAD = ("[robot.payload]\nmass = 0.4\ncom = [0.0, 0.0, 0.0]\n"
 def test_task_errors_name_the_field(tmp_path, text, message):
     """Parse errors come from load_task, function-list errors (names, preconditions) from the
     registry's check_task: either way the message names the file and the field."""
-    path = tmp_path / "task.toml"
-    path.write_text(text)
-    with pytest.raises(TaskError) as err:
-        check_task(load_task(path))
-    assert message in str(err.value)
-    assert str(path) in str(err.value)
+    _assert_task_error(tmp_path, text, message)
 
 
 SURFACE = ('[surface]\nspace = "position"\nparameters = ["x"]\nphi = ["x", "0", "0"]\n')
@@ -111,12 +117,7 @@ SURFACE = ('[surface]\nspace = "position"\nparameters = ["x"]\nphi = ["x", "0", 
     ],
 )
 def test_preconditions_name_the_function_and_the_field(tmp_path, text, message):
-    path = tmp_path / "task.toml"
-    path.write_text(text)
-    with pytest.raises(TaskError) as err:
-        check_task(load_task(path))
-    assert message in str(err.value)
-    assert str(path) in str(err.value)
+    _assert_task_error(tmp_path, text, message)
 
 
 FIVE_DOF = ('[robot]\nexample_robot_data = "so101"\nframe = "gripper_frame_link"\n'
