@@ -342,15 +342,21 @@ def _scene(task, q0: np.ndarray, k: float):
     return plane, x_d, 10.0 * n
 
 
-@pytest.mark.parametrize("name", list(CASES))
-def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks, modules):
-    """400 ms at 1 kHz, k = 1e4 N/m, plane normal unknown to the law: Δf → 0 and x → x_e of
-    (44): (1 − n nᵀ) x_d + n nᵀ (f_d / k + x0)."""
-    task, fn = tasks[name], modules[name]["parallel_inverse_dynamics"]
-    q0 = CASES[name][0]
+def _equilibrium_44(plane: Plane, x_d: np.ndarray) -> np.ndarray:
+    """x_e of (44), m: (1 - n n^T) x_d + n n^T (f_d / k + x0) for _scene's f_d (10 N along n)."""
+    n = plane.n
+    return x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+
+
+def _regulate(task, fn, gains: dict[str, float], steps: int):
+    """The generated parallel law ``fn`` with ``gains`` regulating to _scene's x_d, f_d on its
+    plane (k = 1e4 N/m, the normal unknown to the law) from CASES' q0 at rest, ``steps``
+    samples of 1 ms: (f_d (3, N), x_e of (44) (3, m), positions (steps x 3, m), measured
+    forces (steps x 3, N))."""
+    q0 = CASES[task.name][0]
     plane, x_d, f_d = _scene(task, q0, 1e4)
     fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
-             "dt": np.array([1e-3]), **_gains(ID_GAINS)}
+             "dt": np.array([1e-3]), **_gains(gains)}
     if task.robot.nv > 3:
         fixed["k_N"] = np.array([K_N])
 
@@ -358,9 +364,16 @@ def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks,
         out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
         return out["tau"], out["z_next"]
 
-    xs, fs = simulate(task, plane, law, q0, np.zeros(3), 400)
-    n = plane.n
-    x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+    xs, fs = simulate(task, plane, law, q0, np.zeros(3), steps)
+    return f_d, _equilibrium_44(plane, x_d), xs, fs
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks, modules):
+    """400 ms at 1 kHz, k = 1e4 N/m, plane normal unknown to the law: Δf → 0 and x → x_e of
+    (44): (1 − n nᵀ) x_d + n nᵀ (f_d / k + x0)."""
+    f_d, x_e, xs, fs = _regulate(tasks[name], modules[name]["parallel_inverse_dynamics"],
+                                 ID_GAINS, 400)
     force_error = np.linalg.norm(f_d + fs[-1])
     position_error = np.linalg.norm(xs[-1] - x_e)
     record_error(name, "ID loop |df| N", force_error, 1)
@@ -373,21 +386,8 @@ def test_inverse_dynamics_law_regulates_the_force_and_settles_at_44(name, tasks,
 def test_passivity_law_regulates_the_force_and_settles_at_44(name, tasks, modules):
     """(28) with (42)–(43) as derived, k = 1e4 N/m: Δf → 0 and x → (44) within 800 ms (after
     an overshoot: x_d is 5 mm behind the plane)."""
-    task, fn = tasks[name], modules[name]["parallel_passivity"]
-    q0 = CASES[name][0]
-    plane, x_d, f_d = _scene(task, q0, 1e4)
-    fixed = {"x_d": x_d, "x_d_dot": np.zeros(3), "x_d_ddot": np.zeros(3), "f_d": f_d,
-             "dt": np.array([1e-3]), **_gains(PB_GAINS)}
-    if task.robot.nv > 3:
-        fixed["k_N"] = np.array([K_N])
-
-    def law(q, v, f_meas, z):
-        out = fn(q=q, q_dot=v, f_meas=-f_meas, z=z, **fixed)
-        return out["tau"], out["z_next"]
-
-    xs, fs = simulate(task, plane, law, q0, np.zeros(3), 800)
-    n = plane.n
-    x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+    f_d, x_e, xs, fs = _regulate(tasks[name], modules[name]["parallel_passivity"], PB_GAINS,
+                                 800)
     record_error(name, "PB loop |df| N", np.linalg.norm(f_d + fs[-1]), 1)
     record_error(name, "PB loop |x - x_e| m", np.linalg.norm(xs[-1] - x_e), 1)
     assert np.linalg.norm(f_d + fs[-1]) < 0.01 and np.linalg.norm(xs[-1] - x_e) < 1e-6
@@ -411,8 +411,7 @@ def test_the_printed_42_with_delta_desired_minus_actual_diverges(tasks):
         u = numpy_passivity(ref, v, {**fixed, "f_meas": -f_meas, "z": z}, sign=-1.0)
         return np.clip(ref.J.T @ u, -limit, limit), z + 1e-3 * (f_d + f_meas)
 
-    n = plane.n
-    x_e = x_d - n * (n @ x_d) + n * (10.0 / plane.k + n @ plane.x0)
+    x_e = _equilibrium_44(plane, x_d)
     xs, fs = simulate(task, plane, printed, q0, np.zeros(3), 100)
     start = np.linalg.norm(xs[0] - x_e)
     assert not fs[-1].any()  # it has left the plane
