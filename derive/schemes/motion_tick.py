@@ -37,10 +37,10 @@ from hybridgen.runtime.core.contract import ROTATION_ERROR_MARGIN
 
 from ..linalg import min_ratio
 from ..ports import Derivation, Derived, Port, Signature
-from ..robot import LWA, PORT_TAU_0, SymbolicRobot, operational_space
+from ..robot import LWA, PORT_TAU_0, SymbolicRobot
 from ..wrist import log3_angle
 from . import general_contact as gc
-from .ticks import tick_000_outputs
+from .ticks import contact_and_force_loop, tick_000_outputs
 from .unknown_environment import rotation_condition
 
 if TYPE_CHECKING:
@@ -123,11 +123,7 @@ def _tick_000_pd(task: Task, sig: Signature, lambda_metric: bool) -> None:
     K_P = sig.input("K_P_pose", 6, PORT_K_P_POSE)
     K_V = sig.input("K_V_pose", 6, PORT_K_V_POSE)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
-    sym = SymbolicRobot(task.robot, q)
-    c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
-    osp = operational_space(sym, q_dot)
-    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,  # anti-windup
-                             held_by=(task, gc.contact_force_torque(osp, Phi_e, c.N)))
+    sym, c, osp, fl = contact_and_force_loop(task, q, q_dot, v_e, f_meas, loop_inputs, Phi_e)
     pd = pose_pd(sym, p_d, R_d, v_d, a_d, K_P, K_V, c.theta)
     theta_dot_prime_u = pd.a_cmd - c.T_dot_beta
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,

@@ -52,6 +52,23 @@ def build_tick_000(task: Task) -> Derived:
     return sig.function()
 
 
+def contact_and_force_loop(
+        task: Task, q: cs.SX, q_dot: cs.SX, v_e: cs.SX, f_meas: cs.SX,
+        loop_inputs: tuple[cs.SX, ...], Phi_e: cs.SX,
+) -> tuple[SymbolicRobot, gc.ContactTerms, OperationalSpace, gc.ForceLoopTerms]:
+    """The first two stages of a 000 tick on the robot model at q (nq): contact (Sec. 5; the
+    twist J q_dot from the body velocities the tick's RNEA forms anyway) and the force loop
+    (Fig. 5) on f_meas (6) with ``loop_inputs`` (``gc.force_loop_inputs``), held where its
+    integral's torque through the decoupled stage (Phi_e, 6 x 6) would pass an effort limit
+    (anti-windup); with the tick's robot model and operational space."""
+    sym = SymbolicRobot(task.robot, q)
+    c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
+    osp = operational_space(sym, q_dot)
+    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,
+                             held_by=(task, gc.contact_force_torque(osp, Phi_e, c.N)))
+    return sym, c, osp, fl
+
+
 def _tick_000(task: Task, sig: Signature) -> tuple[SymbolicRobot, OperationalSpace]:
     """Declare tick_000's inputs and outputs on ``sig``; its robot model and operational space
     (for the special inputs of ``tick_000_special``)."""
@@ -60,11 +77,7 @@ def _tick_000(task: Task, sig: Signature) -> tuple[SymbolicRobot, OperationalSpa
     loop_inputs = gc.force_loop_inputs(sig, task)
     Phi_e, b_e, A, B, theta_dot_prime_u = gc.decoupled_inputs(sig)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
-    sym = SymbolicRobot(task.robot, q)
-    c = gc.contact_stage(task, sym, q_dot, v_e, sym.velocities(q_dot))  # shared with the RNEA
-    osp = operational_space(sym, q_dot)
-    fl = gc.force_loop_stage(c.N, c.theta, f_meas, *loop_inputs,  # anti-windup
-                             held_by=(task, gc.contact_force_torque(osp, Phi_e, c.N)))
+    sym, c, osp, fl = contact_and_force_loop(task, q, q_dot, v_e, f_meas, loop_inputs, Phi_e)
     d = gc.decoupled_stage(osp, c.N, c.T, c.T_dot_beta, Phi_e, b_e, A, B, theta_dot_prime_u,
                            fl.f_c_u, tau_0)
     tick_000_outputs(sig, task, q, q_dot, c, fl, d)
