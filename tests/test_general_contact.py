@@ -173,6 +173,20 @@ def _plant_contact(plant, frame_id, x):
     return N, T, N @ np.linalg.solve(N.T @ N, N.T @ (J @ dyn.q_ddot + a0)), J
 
 
+def _operational_space(robot, data, q: np.ndarray, v: np.ndarray):
+    """Lambda_0 = (J M^-1 J^T)^-1 (6 x 6) and mu_p = Lambda_0 (J M^-1 h - J_dot q_dot) (6) of
+    the operational frame at (q, v), from Pinocchio (LOCAL_WORLD_ALIGNED) on robot.model's
+    ``data``: the references of contact_dynamics' (13)."""
+    model = robot.model
+    pin.computeAllTerms(model, data, q, v)
+    J = pin.getFrameJacobian(model, data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    L0 = np.linalg.inv(J @ np.linalg.solve(data.M, J.T))
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    a0 = pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
+                                           pin.LOCAL_WORLD_ALIGNED).vector
+    return L0, L0 @ (J @ np.linalg.solve(data.M, data.nle) - a0)
+
+
 def _former_model(name, task, oMf0):
     """The task's previous [contact]: ur5_edge's normals fixed in the tool frame (force along
     its z, couple about its y); ur5_cone_groove's tangents constant in the world, here placed
@@ -303,7 +317,7 @@ def test_lambda_rel_and_f_prime_against_numpy(tasks, modules):
     random SPSD of every rank 0..6 (rank 0: Lambda_rel = Lambda_0)."""
     task, module = tasks["panda_rod"], modules["panda_rod"]
     robot = task.robot
-    model, data = robot.model, robot.model.createData()
+    data = robot.model.createData()
     rng = np.random.default_rng(17)
     worst = {"Lambda_rel": 0.0, "f'": 0.0}
     for rank_e in range(7):
@@ -314,13 +328,7 @@ def test_lambda_rel_and_f_prime_against_numpy(tasks, modules):
             f, Tdb = 20 * rng.standard_normal(6), rng.standard_normal(6)
             cd = module["contact_dynamics"](q=q, q_dot=v, f=f, N=N, T=T, T_dot_beta=Tdb,
                                             Phi_e=Phi_e, b_e=b_e)
-            pin.computeAllTerms(model, data, q, v)
-            J = pin.getFrameJacobian(model, data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
-            L0 = np.linalg.inv(J @ np.linalg.solve(data.M, J.T))
-            pin.forwardKinematics(model, data, q, v, np.zeros(7))
-            a0 = pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
-                                                   pin.LOCAL_WORLD_ALIGNED).vector
-            mu_p = L0 @ (J @ np.linalg.solve(data.M, data.nle) - a0)
+            L0, mu_p = _operational_space(robot, data, q, v)
             worst["Lambda_rel"] = max(worst["Lambda_rel"], rel_err(
                 cd["Lambda_rel"], np.linalg.inv(np.linalg.inv(L0) + Phi_e)))
             worst["f'"] = max(worst["f'"], rel_err(cd["f_prime"], f - mu_p - L0 @ (Tdb + b_e)))
@@ -350,7 +358,7 @@ def test_contact_dynamics_solve_the_model_for_every_rank(r, rank_modules):
     b_e, thetadot' = T betadot (15), f_c = N alpha (16); Lambda_0, mu_p against Pinocchio."""
     task, module = rank_modules[r]
     robot = task.robot
-    model, data = robot.model, robot.model.createData()
+    data = robot.model.createData()
     rng = np.random.default_rng(500 + r)
     worst = worst_pin = 0.0
     for rank_e in range(7):
@@ -368,13 +376,7 @@ def test_contact_dynamics_solve_the_model_for_every_rank(r, rank_modules):
             worst = max(worst, rel_err(residual, np.zeros(6)) / np.linalg.norm(f),
                         rel_err(tdp, T @ cd["beta_dot"]), rel_err(f_c, N @ cd["alpha"]),
                         float(np.abs(N.T @ tdp).max()) / max(1.0, float(np.linalg.norm(tdp))))
-            pin.computeAllTerms(model, data, q, v)
-            J = pin.getFrameJacobian(model, data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
-            L_ref = np.linalg.inv(J @ np.linalg.solve(data.M, J.T))
-            pin.forwardKinematics(model, data, q, v, np.zeros(6))
-            a0 = pin.getFrameClassicalAcceleration(model, data, robot.frame_id,
-                                                   pin.LOCAL_WORLD_ALIGNED).vector
-            mu_ref = L_ref @ (J @ np.linalg.solve(data.M, data.nle) - a0)
+            L_ref, mu_ref = _operational_space(robot, data, q, v)
             worst_pin = max(worst_pin, rel_err(L0, L_ref), rel_err(mu_p, mu_ref))
     record_error(f"ur5 r={r}", "(13)-(20) residual", worst, 42)
     record_error(f"ur5 r={r}", "Lambda_0, mu_p vs Pinocchio", worst_pin, 42)
