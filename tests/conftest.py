@@ -94,6 +94,20 @@ def status_call(fn, values: dict) -> tuple[int, dict]:
     return fn.last_status, out
 
 
+
+def orthogonality_accepted(fn, values: dict, margin: float) -> bool:
+    """The ``orthogonality`` condition of ``fn`` at ``values`` against numpy's ``margin``
+    (ORTHOGONALITY_TOLERANCE less the largest cosine between the two bases): where it is
+    positive the call is accepted (OK, or NEAR_SINGULAR/SATURATED at a random q) with that
+    output to 1e-15, else refused (INVALID_INPUT, -6). True where accepted."""
+    status, out = status_call(fn, values)
+    if margin > 0:
+        assert status in (0, 2, 3), status
+        assert abs(out["orthogonality"].item() - margin) < 1e-15
+        return True
+    assert status == -6, (status, margin)
+    return False
+
 # (robot, quantity) -> [worst relative error, number of states]; printed in the summary.
 ERROR_REPORT: dict[tuple[str, str], list[float]] = defaultdict(lambda: [0.0, 0])
 

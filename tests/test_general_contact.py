@@ -28,7 +28,7 @@ from hybridgen.runtime.simulation import (
     simulate,
 )
 
-from conftest import record_error
+from conftest import orthogonality_accepted, record_error
 from reference import (
     PANDA_FINGERS,
     PANDA_READY,
@@ -987,14 +987,9 @@ def test_non_orthogonal_N_and_T_are_refused(fn_name, modules):
         n = N[:, i] / np.linalg.norm(N[:, i])
         T[:, j] += c * np.linalg.norm(T[:, j]) * n  # cosine ~ c with N_i
         expected = ORTHOGONALITY_TOLERANCE - _cosines(N, T)
-        values = _rod_inputs(fn, rng, N, T)
-        status = _status(fn, **values)
-        if expected > 0:
-            assert status in (0, 2, 3), status  # OK, or NEAR_SINGULAR/SATURATED at random q
-            assert abs(fn(**values)["orthogonality"].item() - expected) < 1e-15
+        if orthogonality_accepted(fn, _rod_inputs(fn, rng, N, T), expected):
             accepted += 1
         else:
-            assert status == -6, (status, expected)
             refused += 1
     assert refused >= 10 and accepted >= 10, (refused, accepted)
 

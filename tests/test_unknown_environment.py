@@ -16,7 +16,7 @@ from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
 from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
 from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment
 
-from conftest import record_error
+from conftest import orthogonality_accepted, record_error
 from reference import (
     PANDA_READY,
     held_torque_jerk,
@@ -671,15 +671,10 @@ def test_T2_not_reciprocal_to_S1_is_refused(fn_name, push_task):
         T2 = T2_0 + eps * np.linalg.norm(T2_0) * tilt / np.linalg.norm(tilt)
         cosine = float((np.abs(S1.T @ T2).ravel()
                         / (np.linalg.norm(S1, axis=0) * np.linalg.norm(T2))).max())
-        values = _push_inputs(fn, rng, S1, T2)
-        status = _status(fn, **values)
-        if cosine < ORTHOGONALITY_TOLERANCE:
-            assert status in (0, 2, 3), status
-            out = fn(**values)
-            assert abs(out["orthogonality"].item() - (ORTHOGONALITY_TOLERANCE - cosine)) < 1e-15
+        if orthogonality_accepted(fn, _push_inputs(fn, rng, S1, T2),
+                                  ORTHOGONALITY_TOLERANCE - cosine):
             accepted += 1
         else:
-            assert status == -6, (status, cosine)
             refused += 1
     assert refused >= 10 and accepted >= 5, (refused, accepted)
 
