@@ -62,9 +62,9 @@ def test_path_velocity_and_acceleration_are_its_derivatives():
 
 def test_frictionless_slide_holds_the_force_like_the_osc(panda_plane):
     """mu = 0: the generated controller's 20 ms-mean force error < 0.05 N while sliding
-    (measured 0.005 N mean, 0.016 N max; the full slide 0.001 N), path error < 0.1 mm, tilt
+    (measured 0.005 N mean, 0.017 N max; the full slide 0.001 N), path error < 0.1 mm, tilt
     < 0.01 degrees, contact never lost, no refusal; the OSC baseline likewise (0.003 N); the
-    impedance baseline, without force feedback, misses by 0.1-1 N (measured 0.29 N)."""
+    impedance baseline, without force feedback, misses by 0.1-1 N (measured 0.24 N)."""
     generated = _run(panda_plane, "generated", "mu=0")
     osc = _run(panda_plane, "osc", "mu=0")
     impedance = _run(panda_plane, "impedance", "mu=0")
@@ -85,13 +85,13 @@ def test_unmodelled_payload_frictionless(panda_plane):
     assert f["force_error_mean"] < 0.1 and f["path_error_max"] < 5e-4, f
 
 
-@pytest.mark.parametrize("scene, force_mean, tip_at", [("mu=0.3", 2.58, 0.10),
-                                                       ("mu=1 (MuJoCo's default)", 3.64, 0.09)])
+@pytest.mark.parametrize("scene, force_mean, tip_at", [("mu=0.3", 2.60, 0.10),
+                                                       ("mu=1 (MuJoCo's default)", 3.72, 0.09)])
 def test_friction_tips_the_generated_controller(panda_plane, scene, force_mean, tip_at):
     """With friction the generated controller tips (docs/mujoco.md: friction couples into the
     force-controlled tilts, which have no stiffness or damping): it tilts past 1 degree
     ~0.1 s into the slide (measured 0.10 s at mu = 0.3, 0.09 s at mu = 1) and past 45 degrees
-    before 0.8 s (the run stops), with 20 ms-mean force errors of measured 2.6 N and 3.6 N
+    before 0.8 s (the run stops), with 20 ms-mean force errors of measured 2.6 N and 3.7 N
     (asserted within a factor 3). The OSC baseline in the same scene holds the tool within
     10 degrees and runs the whole horizon with a smaller force error."""
     generated = _run(panda_plane, "generated", scene)
@@ -136,19 +136,20 @@ def test_friction_lands_on_the_force_controlled_tilts(panda_plane):
                                                  ("mu=1 (MuJoCo's default)", 1.0),
                                                  ("mu=0.3, menagerie Panda parameters", 1.0)])
 def test_real_contact_tick_keeps_the_tool_flat(panda_plane, scene, force_margin):
-    """tick_000_real (normal damping K_V m_n, damping and stiffness on the tilts, friction
-    compensation, no held object) in the scenes where the paper's law tips within 0.1 s, and
-    on the Menagerie Panda's joint armature and damping (a model mismatch): the whole horizon
-    slid, the tilt below 0.2 degrees (measured <= 0.03), the mean path error no worse than the
-    better of the OSC and impedance baselines in the same run and the 20 ms-mean force error
-    no worse than force_margin times theirs (measured over this horizon: mu = 0.3 0.573 N,
-    0.61 mm against the impedance's 0.698 N, 1.16 mm; mu = 1 1.51 N, 1.95 mm against the
-    OSC's 1.57 N and the impedance's 2.92 mm; the Menagerie's 0.63 N, 0.83 mm against the
-    impedance's 0.72 N, 1.49 mm). On the stiff contact, whose force error is the pad's
-    friction-driven hop (79 % of the ticks without a contact point, every controller), this
-    horizon gives 2.42 against the OSC's 2.57 N (the full slide 2.07 against 2.14 N:
-    docs/real-contact.md); 1.05 there, set when it gave 2.185 against 2.178 N with the
-    plant's poses a substep behind q, is kept for the hop's chaos."""
+    """tick_000_real (normal damping K_V m_n, stiffness and its critical damping on the tilts,
+    friction compensation, no held object) in the scenes where the paper's law tips within
+    0.1 s, and on the Menagerie Panda's joint armature and damping (a model mismatch): the
+    whole horizon slid, the tilt below 0.2 degrees (measured <= 0.03), the mean path error no
+    worse than the better of the OSC and impedance baselines in the same run and the 20 ms-mean
+    force error no worse than force_margin times theirs (measured over this horizon: mu = 0.3
+    0.628 N, 0.61 mm against the impedance's 0.698 N, 1.16 mm; mu = 1 0.712 N, 1.95 mm against
+    the OSC's 1.57 N and the impedance's 2.92 mm; the Menagerie's 0.68 N, 0.82 mm against the
+    impedance's 0.72 N, 1.49 mm; with the tilts' earlier 40 N m s/rad 0.573, 1.51 and 0.63 N).
+    On the stiff contact, whose force error is the pad's friction-driven hop (87 % of this
+    horizon's ticks without a contact point, 80-82 % for the baselines), this horizon gives
+    2.33 against the OSC's 2.57 N (the full slide: docs/real-contact.md); 1.05 there, set
+    when it gave 2.185 against 2.178 N with the plant's poses a substep behind q, is kept for
+    the hop's chaos."""
     real = _run(panda_plane, "real", scene)
     baselines = [_run(panda_plane, c, scene) for c in ("osc", "impedance")]
     assert real["slide_time"] == pytest.approx(0.8, abs=2e-3) and real["refusals"] == 0, real
@@ -161,7 +162,7 @@ def test_real_contact_tick_keeps_the_tool_flat(panda_plane, scene, force_margin)
 
 def test_real_contact_tick_frictionless_is_the_papers(panda_plane):
     """mu = 0: the real-contact tick holds 10 N like the paper's law (20 ms-mean error within
-    10 % + 1e-4 N of the generated controller's, measured 0.0014 against 0.0046 N over the
+    10 % + 1e-4 N of the generated controller's, measured 0.0015 against 0.0049 N over the
     horizon; 0.0012 N both over the full slide), path error < 0.1 mm, no contact loss."""
     real = _run(panda_plane, "real", "mu=0")
     paper = _run(panda_plane, "generated", "mu=0")
@@ -173,11 +174,12 @@ def test_contact_loss_is_handed_over(panda_plane):
     """mu = 0.3, the table dropped 3 mm 0.2 s into the slide: the real-contact tick detects one
     loss (R4), hands the pad to the approach law (2 cm/s) with its integrator frozen and takes
     the contact back: the largest force after the drop is under half the paper's law's
-    (measured 21.3 N against 85.3 N, which also winds its integrator up to 0.67 N s and
+    (measured 21.7 N against 81.8 N, which also winds its integrator up to 0.62 N s and
     tips), |z| stays within z_max, and the tool stays flat. The guarded re-approach (R5: at
     v_touch from where the contact was lost, the desired force ramped again from 0) re-touches
     with a peak (largest force in the 20 ms from the re-touch) below the OSC's (measured
-    13.1 N against 38.7 N; 22.0 N when the re-approach ran at DESCENT and resumed at 10 N)."""
+    13.1 N against 38.7 N; 22.0 N, before the plant's pose fix, when the re-approach ran at
+    DESCENT and resumed at 10 N)."""
     task, module = panda_plane
     runs = {c: mc.slide(module, task, c, mc.SCENES["mu=0.3"], "mu=0.3", HORIZON, mc.DROP)
             for c in ("real", "generated", "osc")}
@@ -249,9 +251,9 @@ def test_guarded_approach_slows_to_the_touchdown_speed():
 def test_touchdown_mode_overshoot_at_most_the_oscs(panda_plane):
     """Touchdown on the stiff contact (mu = 0.3, touchdown and press only): the real-contact
     tick's touchdown mode (guarded approach, desired force ramped from 0, z = 0) overshoots
-    10 N by no more than the Khatib OSC does (measured +0.03 N against +46.2 N), and its
-    impact (largest force in the first 20 ms) stays below F_D (measured 3.3 N against the
-    OSC's 56.2 N)."""
+    10 N by no more than the Khatib OSC does (measured +0.02 N against +102.0 N), and its
+    impact (largest force in the first 20 ms) stays below F_D (measured 6.8 N against the
+    OSC's 112.0 N, a sampling-phase reading: docs/real-contact.md, R5)."""
     task, module = panda_plane
     scene = "mu=0.3, stiff contact"
     real, osc = (mc.slide(module, task, c, mc.SCENES[scene], scene, mc.TOUCHDOWN_HORIZON).figures
@@ -327,8 +329,8 @@ def test_pyramid_edges_see_the_slip(panda_plane):
 def test_the_hop_starts_with_the_slip_speed(panda_plane, monkeypatch, speed, without_contact):
     """The hop is set by the slip speed, not by the controller's gains: tick_000_real on
     MuJoCo's default contact at mu = 1 (1.6 s: 0.25 s of the line's cruise after its blend)
-    keeps every contact tick at 8 mm/s and hops at 16 mm/s (measured 0 % and 28 % of the
-    cruise ticks without a contact point; 6 % at 10 mm/s, 50 % at the task's 5 cm/s)."""
+    keeps every contact tick at 8 mm/s and hops at 16 mm/s (measured 0 % and 31 % of the
+    cruise ticks without a contact point; 6 % at 10 mm/s)."""
     task, module = panda_plane
     monkeypatch.setattr(mc, "SPEED", speed)
     scene = "mu=1 (MuJoCo's default)"
@@ -343,9 +345,9 @@ def test_the_oscs_mu1_force_figure_comes_with_a_slower_slip(panda_plane):
     """mu = 1, MuJoCo's default contact (docs/real-contact.md, "Why a flat pad hops"): the
     OSC's lower force error comes with a pad that does not keep up with the slide. Over this
     horizon (0.8 s of the line, the reference's mean speed 46.9 mm/s) the OSC's pad moves at
-    19.1 mm/s against the real-contact tick's 44.1 mm/s (asserted below 0.6 times), with a
+    19.1 mm/s against the real-contact tick's 44.0 mm/s (asserted below 0.6 times), with a
     path error of 14.0 against 1.95 mm (above 4 times), while the real tick keeps 85 % of the
-    reference's speed; the full slide: 30.6 against 42.1 mm/s (the path's 44.3 mm/s)."""
+    reference's speed; the full slide: 30.6 against 42.2 mm/s (the path's 44.3 mm/s)."""
     real = _run(panda_plane, "real", "mu=1 (MuJoCo's default)")
     osc = _run(panda_plane, "osc", "mu=1 (MuJoCo's default)")
     reference = mc.SPEED * (0.8 - mc.BLEND / 2) / 0.8  # m/s: the line's mean over 0.8 s

@@ -2,10 +2,11 @@
 robots"): a UR10 and a Kinova Jaco (continuous joints, a tool frame rotated from its flange)
 holding panda_plane's flat face (r = 3, tool frame), generated into a temporary folder.
 
-- tick_000_real's tilt damping and stiffness (``mujoco_contact.real_gains``): the Panda's
-  40 N m s/rad put dt sum_j sqrt(d_i d_j) |Phi_ij| at 6.6 (UR10) and 51 (Kinova) at the start,
-  beyond the tick's sampled region (2): every tick refused; scaled, the slide runs, and the
-  Panda's gains are the constants as before.
+- tick_000_real's tilt damping and stiffness (``mujoco_contact.real_gains``): the critical
+  damping 2 sqrt(k / Phi_ii) of the tilts' 3000 N m/rad puts dt sum_j sqrt(d_i d_j) |Phi_ij|
+  at 1.41 (UR10: inside REAL_SPAN, unscaled) and 3.93 (Kinova: beyond the tick's sampled
+  region, 2; the fixed 40 N m s/rad used before gave 6.6 and 51) at the start; scaled
+  (stiffness c^2, damping c), zeta stays 1 and the slide runs; on the Panda c = 1.
 - the impedance baseline's rotational gains (``impedance_gains``): 5 N m s/rad diverged in the
   approach on both wrists.
 - continuous joints: MuJoCo's URDF importer made them hinges limited to the URDF's ignored
@@ -74,24 +75,36 @@ def _lambda_and_N(module, q0, nv):
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_real_gains_inside_the_ticks_region(robots, name):
+    """real_gains at the start: the tick accepts them with its stability margin at least
+    2 - REAL_SPAN (equal where they are scaled), the tilts critically damped (d_i =
+    2 sqrt(k_i / Phi_ii), Phi = N^T Lambda_0^-1 N: zeta = 1 whether scaled or not); on the
+    Kinova, whose unscaled critical damping lies beyond the sampled region, those are refused
+    and the stiffness is scaled by c^2 (< REAL_K)."""
     task, module, q0 = robots[name]
     Lam, N = _lambda_and_N(module, q0, task.robot.model.nv)
     d_f, k_f = mc.real_gains(N, Lam)
-    panda = np.array([d_f[0], mc.REAL_D_TILT, mc.REAL_D_TILT])
-    with pytest.raises(InputError, match="stability"):  # the Panda's constants: refused
-        module["tick_000_real"](**_tick_inputs(module, task, q0, panda, mc.REAL_K))
+    Phi_tilt = np.diag(N.T @ np.linalg.solve(Lam, N))[1:]
+    assert d_f[1:] == pytest.approx(2 * np.sqrt(k_f[1:] / Phi_tilt), rel=1e-12)
     out = module["tick_000_real"](**_tick_inputs(module, task, q0, d_f, k_f))
-    assert out["stability"][0] == pytest.approx(2 - mc.REAL_SPAN, abs=1e-9)
-    assert d_f[1] < mc.REAL_D_TILT and k_f[1] / d_f[1] == pytest.approx(
-        mc.REAL_K[1] / mc.REAL_D_TILT)
+    assert out["stability"][0] >= 2 - mc.REAL_SPAN - 1e-9
+    if name == "kinova_plane":
+        unscaled = np.concatenate([d_f[:1], 2 * np.sqrt(mc.REAL_K[1:] / Phi_tilt)])
+        with pytest.raises(InputError, match="stability"):
+            module["tick_000_real"](**_tick_inputs(module, task, q0, unscaled, mc.REAL_K))
+        assert out["stability"][0] == pytest.approx(2 - mc.REAL_SPAN, abs=1e-9)
+        assert np.all(k_f[1:] < mc.REAL_K[1:])
 
 
 def test_real_gains_keep_the_pandas_constants():
+    """On the Panda's start pose real_gains is unscaled: REAL_K and its critical damping
+    (20.4 and 21.5 N m s/rad)."""
     task = load_task(ROOT / "tasks" / "panda_plane.toml")
     module = load(ROOT / "generated" / "panda_plane")
     Lam, N = _lambda_and_N(module, mc.Q0, task.robot.model.nv)
     d_f, k_f = mc.real_gains(N, Lam)
-    assert d_f[1:] == pytest.approx([mc.REAL_D_TILT] * 2, rel=0, abs=0)
+    Phi_tilt = np.diag(N.T @ np.linalg.solve(Lam, N))[1:]
+    assert d_f[1:] == pytest.approx(2 * np.sqrt(mc.REAL_K[1:] / Phi_tilt), rel=0, abs=0)
+    assert d_f[1:] == pytest.approx([20.4, 21.5], abs=0.05)
     assert k_f == pytest.approx(mc.REAL_K, rel=0, abs=0)
     K, D = mc.impedance_gains(Lam)
     assert np.array_equal(K, mc.IMPEDANCE_K) and np.array_equal(D, mc.IMPEDANCE_D)

@@ -85,13 +85,13 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # The normal column's damping is the OSC's, Lambda_nn k_v (R1, "The normal damping"):
 # d_n = K_V m_n, m_n = 1 / Phi_11 the effective mass along N's force column (Phi = N^T
 # Lambda_0^-1 N from the tick's own Lambda_0), so the normal velocity decays at K_V like the
-# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts keep REAL_D_TILT and REAL_K
-# (the Panda's: phi d dt = 1.2 at the start pose) where they fit the sampled region, and both
-# scaled by one factor where the wrist is lighter (``real_gains``: REAL_SPAN).
-REAL_D_TILT = 40.0  # N m s/rad
+# motion directions (phi d_n dt = K_V dt = 0.04 < 2); the tilts get REAL_K and its critical
+# damping d_i = 2 sqrt(k_i / Phi_ii) (zeta = 1 of a free tilt, x'' = -Phi_ii (k x + d v), like
+# K_V = 2 sqrt(K_P) of the motion directions; R1; the Panda's start pose: 20.4 and 21.5 N m s/rad,
+# phi d dt = 0.59 and 0.56), the stiffness times c^2 and the damping times c where the wrist is
+# too light for the sampled region (``real_gains``: REAL_SPAN), which keeps zeta = 1.
 # The largest dt max_i sum_j sqrt(d_i d_j) |Phi_ij| ``real_gains`` allows (tick_000_real's
-# damping region ends at 2; the Panda's start pose: 1.26). REAL_D_TILT on a UR10 or a Kinova
-# wrist gave 6.6 and 51: every tick refused.
+# damping region ends at 2; the Panda's start pose: 0.66).
 REAL_SPAN = 1.5
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
@@ -129,15 +129,15 @@ def span_scale(W: np.ndarray, d: np.ndarray, scaled: np.ndarray, span: float) ->
 def real_gains(N: np.ndarray, Lambda_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(d_f, k_f at F_D) of ``real`` (3 each: N s/m, N m s/rad, N m s/rad; N/m, N m/rad,
     N m/rad): K_V m_n on N's force column, m_n = 1 / Phi_11 (kg), Phi = N^T Lambda_0^-1 N;
-    on the two tilts REAL_D_TILT and REAL_K both times ``span_scale``'s c for REAL_SPAN
-    (tick_000_real's stability output, derive/proofs/real_contact.py, is the same row sum).
-    One c for damping and stiffness keeps k/d, and so the tilts' rates d Phi_ii and k Phi_ii
-    where c < 1, at the Panda's (docs/real-contact.md, R1)."""
+    on the two tilts k_i = REAL_K_i c^2 and d_i = 2 sqrt(k_i / Phi_ii) (zeta = 1, R1), c the
+    ``span_scale`` factor on the unscaled critical dampings for REAL_SPAN (tick_000_real's
+    stability output, derive/proofs/real_contact.py, is the same row sum; c = 1 on the
+    Panda)."""
     Phi = N.T @ np.linalg.solve(Lambda_0, N)
-    d0 = np.array([K_V / float(Phi[0, 0]), REAL_D_TILT, REAL_D_TILT])
+    d0 = np.concatenate([[K_V / float(Phi[0, 0])], 2 * np.sqrt(REAL_K[1:] / np.diag(Phi)[1:])])
     tilt = np.array([False, True, True])
     c = np.where(tilt, span_scale(Phi, d0, tilt, REAL_SPAN), 1.0)
-    return d0 * c, REAL_K * c
+    return d0 * c, REAL_K * c ** 2
 
 
 def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
