@@ -79,9 +79,9 @@ def test_frictionless_push_holds_the_force_on_the_sprung_plate(panda_push):
     """mu = 0: with u_m the S1 coordinates of the motion command the generated controller (13)
     holds 15 N on the plate it does not model to 0.1 N (20 ms means; measured 0.032 N, the OSC
     0.22 N, the impedance 0.32 N), no worse than the better baseline, and the slide to 0.5 mm
-    (measured 0.02 mm); the plate rests at 15 N / 2000 N/m = 7.5 mm under every controller;
+    (measured 0.013 mm); the plate rests at 15 N / 2000 N/m = 7.5 mm under every controller;
     contact never lost. As push_scenario runs it (u_m = T1^T a_cmd) the plate's deflection
-    leaks into the motion channel: a 7.5 mm path error and 2.6 degrees of tilt (measured),
+    leaks into the motion channel: a 7.7 mm path error and 2.7 degrees of tilt (measured),
     the force still held."""
     runs = _runs(panda_push, 0.0)
     f = {c: r.figures for c, r in runs.items()}
@@ -101,13 +101,13 @@ def test_frictionless_push_holds_the_force_on_the_sprung_plate(panda_push):
 
 def test_push_with_friction_recorded(panda_push):
     """mu = 0.3: MuJoCo's soft contact drops the sliding sphere tip in 5-20 % of the ticks
-    under every controller (measured 9-13 %), and the generated controller misses 15 N by
-    2-5 N (measured 3.0-3.3 N) where the impedance baseline misses by 0.6 N and the OSC by
+    under every controller (measured 9-12 %), and the generated controller misses 15 N by
+    2-5 N (measured 3.1-3.3 N) where the impedance baseline misses by 0.7 N and the OSC by
     2.0 N: worse than the better baseline (documented failure). The path (S1 coordinates):
     with the last tick's Phi^r (T2 u_f - f_meas) fed forward (docs/004 "Friction at the
     tip": the plate's a2 and the friction's -Phi11 f1^c, from the MuJoCo wrench) within 1 mm
-    (measured 0.14 mean, 0.4 mm max), below both baselines' (impedance 2.1 / 3.7 mm) and
-    below a tenth of the run without it (measured 3.9 / 7.4 mm: the friction's Phi11 f1^c in
+    (measured 0.16 mean, 0.6 mm max), below both baselines' (impedance 2.1 / 3.7 mm) and
+    below a tenth of the run without it (measured 3.8 / 7.4 mm: the friction's Phi11 f1^c in
     the motion channel)."""
     task, module = panda_push
     f = {c: r.figures for c, r in _runs(panda_push, 0.3).items()}
@@ -151,10 +151,10 @@ def test_sphere_frictionless_drifts_off_the_tie_and_the_virtual_tie_holds_it(ur5
     is no physical constraint here: the two tie directions are force-controlled at zero with
     nothing to push against, so the tip slides along the sphere away from phi(u_d) while u
     (read from the orientation) tracks. The path error grows (measured 0.17 mm at 1.0 s,
-    6.3 mm at 1.7 s); the OSC stays within 1.5 mm (measured 0.9 mm), the impedance within 3 mm
-    (measured 2.5 mm). After (``virtual_tie``: lambda_d on the tie columns the reaction of a
+    6.3 mm at 1.7 s); the OSC stays within 1.5 mm (measured 0.84 mm), the impedance within 3 mm
+    (measured 2.4 mm). After (``virtual_tie``: lambda_d on the tie columns the reaction of a
     spring-damper on the tie's violation, scaled by the tie's inertia): the path error stays
-    below 1.5 mm and at 1.7 s below 0.5 mm (measured 0.86 mm max, the velocity step at 0.5 s;
+    below 1.5 mm and at 1.7 s below 0.5 mm (measured 0.84 mm max, the velocity step at 0.5 s;
     0.05 mm at 1.7 s), within 1.5 times the OSC's largest, and 2 N is held to 0.01 N
     (measured 0.001 N), better than both baselines."""
     task, module = ur5_sphere
@@ -189,9 +189,9 @@ def test_parallel_plane_frictionless_force_regulated_position_yields(ur5_paralle
     set point (3 s) regulate 10 N (last 0.5 s, 20 ms means: measured 0.002 and 0.023 N;
     below 0.05 and 0.1 N) while the tool's normal position settles at f_d / k = 1 mm (to
     10 %; measured 1.00 mm), not at x_d 5 mm and 2 cm behind the plane: the plane yields as
-    (44) says; the plate's spring reads 1 mm (to 2 %). In-plane error below 0.2 mm (0.05 mm;
-    the OSC 0.01 mm). The impedance baseline, without force feedback, misses by more than
-    ten times the generated law's error (measured 0.88 N)."""
+    (44) says; the plate's spring reads 1 mm (to 2 %). In-plane error below 0.2 mm (measured
+    0.007 and 0.001 mm; the OSC 0.007 mm). The impedance baseline, without force feedback,
+    misses by more than ten times the generated law's error (measured 0.88 N)."""
     runs = {c: ms.parallel_plane(ur5_parallel, c, "circle", 0.0, True, 2.0)
             for c in ("inverse_dynamics", "osc", "impedance")}
     runs["pid"] = ms.parallel_plane(ur5_parallel, "pid", "set_point", 0.0, True, 3.0)
@@ -215,8 +215,8 @@ def test_parallel_plane_with_friction_the_force_integral_gives_up_the_position(u
     where the OSC and the impedance, whose force loop acts along n only, reach it within
     1 mm; its normal force is still regulated (below 0.5 N; measured 0.26 N, still
     converging). On the circle the inverse-dynamics law's in-plane error is more than twice
-    the OSC's (measured 2.7 against 0.94 mm mean) while its force error is smaller than both
-    baselines' (0.43 N against 0.63 and 0.79 N); the sliding tip loses contact in 5-20 % of
+    the OSC's (measured 2.8 against 0.94 mm mean) while its force error is smaller than both
+    baselines' (0.43 N against 0.58 and 0.84 N); the sliding tip loses contact in 5-20 % of
     the ticks under every controller (measured 10 %)."""
     pid = {c: ms.parallel_plane(ur5_parallel, c, "set_point", 0.3, False, 2.0).figures
            for c in ("pid", "osc", "impedance")}
@@ -242,8 +242,8 @@ def test_crank_motion_control_tracks_and_the_model_predicts_mujoco():
     """003's crank on MuJoCo (a hinge body, I_c = 0.05 kg m^2, b_c = 0.2 N m s, welded to
     tool0 through a free vertical hinge), 1.5 s of the quintic rise: motion_control (22)
     tracks theta_des to 1 mrad (measured 0.05 mrad) where the OSC and the impedance, which do
-    not model the crank, lag by more than 20 times as much (measured 10 mrad: 1.2 mm at the
-    handle), and keeps the reactions lambda_R below 0.05 (measured 0.005 N; the OSC 0.33,
+    not model the crank, lag by more than 20 times as much (measured 11 mrad: 1.3 mm at the
+    handle), and keeps the reactions lambda_R below 0.05 (measured 0.004 N; the OSC 0.32,
     the impedance 1.5). 003's split holds on MuJoCo's plant: the active torque (23) the law
     takes, B_E a_D,ref + n_E, is the crank's constraint torque in MuJoCo to 5 mN m (measured
     0.6 of 0.31 N m), and the generated coupled_dynamics ((10)-(11)) predicts MuJoCo's crank
@@ -275,7 +275,7 @@ def test_figure8_frictionless_like_the_osc(panda_push):
     """001 Example 3 on a real frictionless plane, 2 s (the figure 8 from 0.5 s): a plane
     contact, no tie of orientation to position, and cole_control does what the paper claims:
     1 N held to 0.01 N (measured 0.001 N mean, the OSC 0.002 N) and the path within 1.5 times
-    the OSC's mean error (measured 0.30 and 0.26 mm; both 2.9 mm at the figure's start, a
+    the OSC's mean error (measured 0.25 and 0.26 mm; both 2.8 mm at the figure's start, a
     velocity step); the impedance baseline misses by 0.1-1 N (measured 0.33 N) and loses the
     plane in 5-30 % of the ticks (measured 14 %), the others never."""
     task = load_task(ROOT / "tasks" / "ur5_figure8.toml")
@@ -297,8 +297,8 @@ def test_rod_frictionless_like_the_osc(panda_push):
     """000 Fig. 1 on real faces, frictionless, 1.3 s (the motion from 0.5 s): the generated
     tick holds both contact forces like the OSC (worst contact's 20 ms-mean error measured
     0.027 N for both over 3 s; here below 0.1 N and within 1.5 times the OSC's) and the path
-    within 1.5 times the OSC's; the impedance baseline misses by more than 0.5 N (measured
-    1.7 N); both contacts kept by all three."""
+    within 1.5 times the OSC's (measured 0.023 N both here); the impedance baseline misses by
+    more than 0.5 N (measured 2.4 N here, 1.7 N over 3 s); both contacts kept by all three."""
     task = load_task(ROOT / "tasks" / "panda_rod.toml")
     module = load(ROOT / "generated" / "panda_rod")
     f = {c: ms.rod(module, task, c, 0.0, False, 1.3).figures
@@ -393,7 +393,7 @@ def test_spring_plate_force_control_and_the_penetration_it_reads_as_travel():
     reads the contact's penetration as plate travel (0.1-0.2 mm; measured 0.15 mm, 0.3 N of
     spring force the plate does not have) and (20), a proportional force loop, keeps the
     error: 0.05-0.3 N (measured 0.13 N), more than the impedance's (0.011 N) and the
-    stiff contact's. The path within 1 mm under all (measured 0.39 mm, the impedance 0.67 mm:
+    stiff contact's. The path within 1 mm under all (measured 0.38 mm, the impedance 0.66 mm:
     the line's start)."""
     task = load_task(ROOT / "tasks" / "ur5_spring_plate.toml")
     module = load(ROOT / "generated" / "ur5_spring_plate")

@@ -462,10 +462,10 @@ def test_friction_at_the_rods_vertices_on_pinocchio(panda_rod):
 def test_rod_with_friction_on_mujoco(panda_rod):
     """runtime/scenarios/mujoco_rod.py, short horizons: at mu = 0 the slip metric's tick holds
     the true normal forces at both ends (MuJoCo's contact forces) within 0.05 N (20 ms means,
-    mean over 0.5-1.0 s; measured 0.005 N), as the W = 1 tick; at mu = 0.3 it runs 1 s of the
-    slide without a refusal (near-axial slips are accepted) and its true force error is
-    reported next to the W = 1 tick's (docs/real-contact.md, R3: MuJoCo's friction is not
-    along the slip, the metric reads no better there)."""
+    mean over 0.5-1.0 s; measured 0.007 N, the W = 1 tick's 0.006 N), as the W = 1 tick; at
+    mu = 0.3 it runs 1 s of the slide without a refusal (near-axial slips are accepted) and its
+    true force error is reported next to the W = 1 tick's (docs/real-contact.md, R3: MuJoCo's
+    friction is not along the slip, the metric reads no better there)."""
     pytest.importorskip("mujoco")
     from hybridgen.runtime.scenarios import mujoco_rod
 
