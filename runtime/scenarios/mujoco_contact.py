@@ -171,15 +171,15 @@ def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return IMPEDANCE_K * c, IMPEDANCE_D * c
 
 
-# Touchdown mode (docs/real-contact.md, "Touchdown"): the impact force of a pad arriving at
-# speed v on MuJoCo's soft contact is about Z v, Z = 2 m_n / tau_c (m_n = (n^T Lambda_0^-1
-# n)^-1 the arm's effective mass along the normal, tau_c = solref[0]; measured Z = 4750 N s/m
-# on the stiff contact against 2 m_n / tau_c = 4120): the first contact tick already reads the
-# peak, so no gain acting after contact can lower it, only the speed at contact. The guarded
-# approach keeps DESCENT until GUARD above the expected surface (the surface's uncertainty)
-# and then slows, v = v_touch + (DESCENT - v_touch) d / GUARD (d the reference's distance to the
-# expected surface), to v_touch = min(DESCENT, TOUCH_SHARE f_d tau_c / (2 m_n)): an impact of
-# TOUCH_SHARE of the desired force.
+# Touchdown mode (docs/real-contact.md, "Touchdown"): the impact force of a pad arriving at speed v
+# on MuJoCo's soft contact is about Z v, Z = 2 m_n / tau_c (m_n = (n^T Lambda_0^-1 n)^-1 the arm's
+# effective mass along the normal, tau_c = solref[0]; Z read as 2970-5600 N s/m on the stiff
+# contact, with where in the tick contact starts, against 2 m_n / tau_c = 4120): the first contact
+# tick already reads the peak, so no gain acting after contact can lower it, only the speed at
+# contact. The guarded approach keeps DESCENT until GUARD above the expected surface (the surface's
+# uncertainty) and then slows, v = v_touch + (DESCENT - v_touch) d / GUARD (d the reference's
+# distance to the expected surface), to v_touch = min(DESCENT, TOUCH_SHARE f_d tau_c / (2 m_n)): an
+# impact of TOUCH_SHARE of the desired force.
 GUARD, TOUCH_SHARE = 1e-3, 0.5  # m, 1
 
 
