@@ -1,7 +1,9 @@
 """Paper 003 (De Luca–Manes) on the generated C: the environment terms against the task's
 sympy expressions, the coupled dynamics (10)–(11) against the independent KKT plant
 (runtime.simulation.CoupledPlant on Pinocchio), the filters (17), the Gauss–Newton fit
-(18)–(19), the closed loops (21) and (23) of both laws on the plant, and the refusals.
+(18)–(19), the closed loops (21) and (23) of both laws on the plant, force_control's force
+integral (z_A, K_IA: off, it is the C before it bit for bit; clamped, held, checked), and the
+refusals.
 
 States are seeded: s near a reference point of each task, the robot placed at Γ(s) by Newton
 on Pinocchio's kinematics, random joint rates projected onto J q̇ = T ṡ, random torques.
@@ -10,6 +12,7 @@ on Pinocchio's kinematics, random joint rates projected onto J q̇ = T ṡ, rand
 from __future__ import annotations
 
 import dataclasses
+import json
 import tomllib
 from pathlib import Path
 
@@ -265,8 +268,10 @@ def _references(task, rng: np.random.Generator, x: State, motion: bool) -> dict:
         ref.update(s_D_des=x.y[:d] + 0.01 * rng.standard_normal(d),
                    s_dot_D_des=rng.standard_normal(d), s_ddot_D_des=rng.standard_normal(d),
                    K_PD=_spd(rng, d, 100.0), K_VD=_spd(rng, d, 20.0))
-    elif d:
-        ref.update(lambda_A_des=3 * rng.standard_normal(d), K_FA=_spd(rng, d, 0.5))
+    elif d:  # the force integral on: K_IA SPD, z_A inside its bound and its torque small
+        ref.update(lambda_A_des=3 * rng.standard_normal(d), K_FA=_spd(rng, d, 0.5),
+                   z_A=0.01 * rng.standard_normal(d), K_IA=_spd(rng, d, 5.0),
+                   z_A_max=np.full(d, 10.0), dt=np.array([1e-3]))
     return ref
 
 
@@ -291,10 +296,12 @@ def test_force_control_closes_the_loop_21(name, tasks, modules, states):
                                    out.get("s_ddot_D", np.zeros(0)),
                                    out.get("a_K_ref", np.zeros(0))])
         worst = max(worst, rel_err(np.concatenate([lam, sol.s_ddot]), expected))
-        if d:  # (25) and (24) as written, from the measured lambda_m
-            e_A = ref["lambda_A_des"] - ref["lambda_m"][:d]
-            np.testing.assert_allclose(out["lambda_A_ref"], ref["lambda_A_des"]
-                                       + ref["K_FA"] @ e_A, rtol=1e-13)
+        if d:  # (25) on lambda_A,des + K_IA z_A, from the measured lambda_m; z_A's step
+            target = ref["lambda_A_des"] + ref["K_IA"] @ ref["z_A"]
+            np.testing.assert_allclose(out["lambda_A_ref"], target + ref["K_FA"]
+                                       @ (target - ref["lambda_m"][:d]), rtol=1e-13)
+            np.testing.assert_allclose(out["z_A_next"], ref["z_A"] + ref["dt"] * (
+                ref["lambda_A_des"] - ref["lambda_m"][:d]), rtol=1e-15)
         if r:
             e_R = ref["lambda_R_des"] - ref["lambda_m"][d:]
             np.testing.assert_allclose(out["lambda_R_ref"], ref["lambda_R_des"]
@@ -307,6 +314,68 @@ def test_force_control_closes_the_loop_21(name, tasks, modules, states):
             assert rel_err(sol2.F, sol.F) < 1e-10 and rel_err(sol2.s_ddot, sol.s_ddot) < 1e-10
     record_error(name, "force_control (21)", worst, len(xs))
     assert worst < 1e-9
+
+
+PINNED = ROOT / "tests" / "data" / "force_control_003_k_ia_0.json"
+"""Inputs and outputs of force_control and tick_003_force of the generated C at commit
+4e4b4a8 (before the force integral): 8 seeded states per task on the constraint (9), the
+inputs of tests/test_ticks_003.py's sampler (statuses OK and NOT_CONVERGED)."""
+
+
+@pytest.mark.parametrize("fn_name", ["force_control", "tick_003_force"])
+@pytest.mark.parametrize("name", ["ur5_crank", "ur5_spring_plate"])
+def test_force_integral_off_is_law_20_bit_for_bit(name, fn_name, modules):
+    """K_IA = 0: every output of the C before the force integral (``PINNED``) comes back bit
+    for bit, with its status, whatever z_A, z_A_max and dt; z_A_next is then
+    clamp(z_A + dt (lambda_A,des - lambda_A,m), -z_A_max, z_A_max) exactly (lambda_A,m the
+    input lambda_m's, or the tick's filtered lambda)."""
+    fn = modules[name][fn_name]
+    rng = np.random.default_rng(5)
+    for row in json.loads(PINNED.read_text())[name][fn_name]:
+        z, z_max, dt = (rng.standard_normal(1), rng.uniform(0.0, 2.0, 1),
+                        rng.uniform(1e-4, 1e-2, 1))
+        out = fn(**row["inputs"], z_A=z, K_IA=np.zeros((1, 1)), z_A_max=z_max, dt=dt)
+        assert fn.last_status == row["status"]
+        assert set(out) == set(row["outputs"]) | {"z_A_next"}
+        for key, value in row["outputs"].items():
+            np.testing.assert_array_equal(out[key], np.reshape(value, np.shape(out[key])),
+                                          err_msg=key)
+        lam_m = (np.asarray(row["inputs"]["lambda_m"])[:1] if fn_name == "force_control"
+                 else out["lambda"][:1])
+        np.testing.assert_array_equal(out["z_A_next"], np.clip(
+            z + dt * (np.asarray(row["inputs"]["lambda_A_des"]) - lam_m), -z_max, z_max))
+
+
+def test_force_integral_is_clamped_held_and_checked(tasks, modules, states):
+    """The spring plate (K_IA = 5 s^-1, dt = 1 ms): z_A at its bound z_A_max along the error
+    stays there and the opposite one takes its step exactly; 1e3 N s along the error (the
+    integral's torque J^T Lambda_0 Q_A (1 + K_FA) K_IA z_A far beyond the UR5's effort
+    limits) is held, z_A_next = z_A, SATURATED, and the opposite one unwinds by its step;
+    K_IA not PSD, z_A_max < 0, dt = 0 or beyond DT_RANGE, a NaN z_A: refused naming the
+    port."""
+    name = "ur5_spring_plate"
+    task, fn = tasks[name], modules[name]["force_control"]
+    x = states[name][1][0]
+    ref = dict(_references(task, np.random.default_rng(12), x, motion=False),
+               K_IA=np.array([[5.0]]), dt=np.array([1e-3]))
+    base = dict(q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
+    e = ref["lambda_A_des"] - ref["lambda_m"][:1]
+    sign = np.sign(e)
+    assert abs(e[0]) > 0.1
+    for z, z_max, z_next in ((0.01 * sign, 0.01, 0.01 * sign),
+                             (-0.01 * sign, 0.01, -0.01 * sign + 1e-3 * e),
+                             (1e3 * sign, 1e4, 1e3 * sign),
+                             (-1e3 * sign, 1e4, -1e3 * sign + 1e-3 * e)):
+        out = fn(**dict(base, z_A=z, z_A_max=np.array([z_max])))
+        np.testing.assert_array_equal(out["z_A_next"], z_next)
+        assert fn.last_status == 3 or abs(z[0]) < 1.0, (z, fn.last_status)  # SATURATED
+    for port, bad, error in (("K_IA", -np.eye(1), InputError), ("z_A_max", -np.ones(1),
+                                                                InputError),
+                             ("dt", np.zeros(1), InputError), ("dt", np.array([0.2]),
+                                                               InputError),
+                             ("z_A", np.array([np.nan]), InputError)):
+        with pytest.raises(error, match=f"'{port}'"):
+            fn(**dict(base, **{port: bad}))
 
 
 @pytest.mark.parametrize("name", ["ur5_crank", "ur5_spring_plate"])

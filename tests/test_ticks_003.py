@@ -100,7 +100,9 @@ def _inputs(task, rng: np.random.Generator, state, law: str, k: int) -> dict:
                  s_ddot_D_des=0.1 * rng.standard_normal(d),
                  K_PD=_spd(rng, d, 100.0), K_VD=_spd(rng, d, 20.0))
     elif d:
-        x.update(lambda_A_des=rng.standard_normal(d), K_FA=_spd(rng, d, 0.5))
+        x.update(lambda_A_des=rng.standard_normal(d), K_FA=_spd(rng, d, 0.5),
+                 z_A=rng.standard_normal(d), K_IA=_spd(rng, d, 5.0), z_A_max=np.full(d, 2.0),
+                 dt=np.array([1e-3]))
     return x
 
 

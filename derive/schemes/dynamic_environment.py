@@ -13,6 +13,7 @@ B_E s̈_D + n_E = T_Dᵀ F (8b), F = Y_A λ_A + Y_R λ_R (6b). Generated functio
 - ``environment_coordinates`` s_m from the robot's pose by a fixed-iteration Gauss–Newton
                               fit of (18)–(19) with wrapped angles;
 - ``force_control``           law (20) with the references (24)–(25): outputs λ_A, λ_R, s_K;
+                              an outer integral on λ_A (z_A, K_IA; K_IA = 0: (20) as printed);
 - ``motion_control``          law (22) with the references (24), (26): outputs s_D, λ_R, s_K.
 
 Both laws use the right inverse (J B⁻¹)* = Jᵀ Λ_0, Λ_0 = (J B⁻¹ Jᵀ)⁻¹ (dynamically
@@ -34,6 +35,8 @@ from typing import TYPE_CHECKING
 
 import casadi as cs
 
+from hybridgen.runtime.core.contract import DT_RANGE
+
 from ..environment import POSE_SIZE, EnvironmentSpec
 from ..errors import TaskError
 from ..linalg import Cholesky, householder_complement, min_ratio
@@ -44,6 +47,7 @@ from ..robot import (
     PORT_Q_DOT,
     OperationalSpace,
     SymbolicRobot,
+    integral_hold,
     operational_space,
     requires_operational_space,
     rpy_from_rotation,
@@ -616,16 +620,67 @@ def _position_reference(sig: Signature, which: str, n: int, s: cs.SX, s_dot: cs.
     return s_ddot_des + cs.mtimes(K_P, e) + cs.mtimes(K_V, s_dot_des - s_dot), e
 
 
-def _force_reference(sig: Signature, which: str, n: int, lambda_m: cs.SX, equation: str
-                     ) -> cs.SX:
-    """λ_ref = λ_des + K_F (λ_des − λ_m) on λ_``which`` (A or R), (24)/(25)."""
+def _force_inputs(sig: Signature, which: str, n: int, equation: str) -> tuple[cs.SX, cs.SX]:
+    """Declare λ_``which``,des and K_F``which`` (A or R) of (24)/(25)."""
     unit = "N per m of s_D, N m per rad" if which == "A" else "per column of Y_R: N or N m"
     lambda_des = sig.input(f"lambda_{which}_des", n, Port(unit, f"λ_{which},des", equation,
                                                           f"desired lambda_{which}",
                                                           frame=f"columns of Y_{which}"))
     K_F = sig.input(f"K_F{which}", n, n, _gain(f"K_F{which}", equation, f"lambda_{which}",
                                                force=True))
+    return lambda_des, K_F
+
+
+def _force_reference(sig: Signature, which: str, n: int, lambda_m: cs.SX, equation: str
+                     ) -> cs.SX:
+    """λ_ref = λ_des + K_F (λ_des − λ_m) on λ_``which`` (A or R), (24)/(25)."""
+    lambda_des, K_F = _force_inputs(sig, which, n, equation)
     return lambda_des + cs.mtimes(K_F, lambda_des - lambda_m)
+
+
+_Z_A_UNIT = "N s for a length s_D, N m s for an angle"
+_EXTENSION = "docs/003-dynamic-environments.md, the force integral"
+PORT_Z_A_NEXT = Port(_Z_A_UNIT, "z_A⁺", "z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), -z_A,max, z_A,max), "
+                     + _EXTENSION, "integral of the active force error after this tick (feed "
+                     "it back as z_A; a refused call zeroes it: keep z_A then)",
+                     frame="columns of Y_A")
+
+
+@dataclass(frozen=True)
+class ActiveForceReference:
+    """(25) with the outer force integral: λ_A,ref = λ' + K_FA (λ' − λ_A,m), λ' = λ_A,des +
+    K_IA z_A, and the integrator's step z_plus = clamp(z_A + Δt (λ_A,des − λ_A,m),
+    ±z_A,max) (d each; K_IA: d x d), before the saturation hold of ``force_law``."""
+
+    lambda_ref: cs.SX
+    z: cs.SX
+    K_I: cs.SX
+    K_F: cs.SX
+    z_plus: cs.SX
+
+
+def _active_force_reference(sig: Signature, d: int, lambda_A_m: cs.SX) -> ActiveForceReference:
+    """Declare λ_A,des, K_FA, z_A, K_IA, z_A_max, dt; (25) with the force integral
+    (``ActiveForceReference``; K_IA = 0 is (25) as printed, bit for bit)."""
+    lambda_des, K_F = _force_inputs(sig, "A", d, "(25), 003")
+    frame = "columns of Y_A"
+    z = sig.input("z_A", d, Port(_Z_A_UNIT, "z_A", "z_A = ∫(λ_A,des − λ_A,m) dt, " + _EXTENSION,
+                                 "integral of the active force error up to the previous tick "
+                                 "(the previous z_A_next; 0 at the start)", frame=frame))
+    K_I = sig.input("K_IA", d, d, Port("1/s", "K_IA", "λ_A,des + K_IA z_A in (25), " + _EXTENSION,
+                                       "integral gain of the active force, symmetric positive "
+                                       "semi-definite (0: law (20) as printed); with (21) a "
+                                       "constant model error decays as exp(-K_IA t); K_IA dt < "
+                                       "2 for the sampled loop", frame=frame, checks=("psd",)))
+    z_max = sig.input("z_A_max", d, Port(_Z_A_UNIT, "z_A,max", "|z_A⁺| <= z_A,max, " + _EXTENSION,
+                                         "bound of the integral per entry (anti-windup), >= 0: "
+                                         "K_IA z_A_max is the largest force it adds (e.g. the "
+                                         "desired press)", frame=frame, checks=("nonnegative",)))
+    dt = sig.input("dt", 1, Port("s", "Δt", "z_A⁺ = z_A + Δt (λ_A,des − λ_A,m), " + _EXTENSION,
+                                 "sample time", checks=("range",), bounds=DT_RANGE))
+    target = lambda_des + cs.mtimes(K_I, z)
+    z_plus = cs.fmin(cs.fmax(z + dt * (lambda_des - lambda_A_m), -z_max), z_max)
+    return ActiveForceReference(target + cs.mtimes(K_F, target - lambda_A_m), z, K_I, K_F, z_plus)
 
 
 def _torque(cm: CoupledModel, accel: cs.SX, tau_0: cs.SX) -> cs.SX:
@@ -635,14 +690,19 @@ def _torque(cm: CoupledModel, accel: cs.SX, tau_0: cs.SX) -> cs.SX:
 
 def build_force_control(task: Task) -> Derived:
     """force_control(q, q_dot, s, s_dot, lambda_m[, env_params][, s_K_des, s_dot_K_des,
-    s_ddot_K_des, K_P, K_V][, lambda_A_des, K_FA][, lambda_R_des, K_FR], tau_0)
-    -> (tau[, a_K_ref][, lambda_A_ref, s_ddot_D][, lambda_R_ref][, e_K], pivot_ratio): law (20)
+    s_ddot_K_des, K_P, K_V][, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt][, lambda_R_des,
+    K_FR], tau_0) -> (tau[, a_K_ref][, lambda_A_ref, s_ddot_D, z_A_next][, lambda_R_ref][, e_K],
+    pivot_ratio): law (20)
 
         u = Jᵀ Λ_0 (Q [λ_A,ref; λ_R,ref; a_K,ref] − m) + (1 − Jᵀ J̄ᵀ) τ_0
 
-    with (24)–(25). The closed loop is (21): λ_A = λ_A,ref, λ_R = λ_R,ref, s̈_K = a_K,ref, and
-    the environment's own dynamics s̈_D = B_E⁻¹ (T_Dᵀ Y_A λ_A,ref − n_E) (output ``s_ddot_D``),
-    which the law does not observe (it must be stable: passive)."""
+    with (24)–(25), (25)'s λ_A,des taken as λ_A,des + K_IA z_A (the outer force integral,
+    z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), ±z_A,max), held where its own torque would pass
+    an effort limit; K_IA = 0: (25) as printed). The closed loop is (21): λ_A = λ_A,ref,
+    λ_R = λ_R,ref, s̈_K = a_K,ref, and the environment's own dynamics
+    s̈_D = B_E⁻¹ (T_Dᵀ Y_A λ_A,ref − n_E) (output ``s_ddot_D``), which the law does not observe
+    (it must be stable: passive); with a constant model error Δ of (21) the integral gives
+    ė_A = −K_IA e_A (docs/003-dynamic-environments.md)."""
     spec = environment_spec(task)
     sig = Signature("force_control")
     cm = force_law(sig, task, spec, _law_inputs(sig, task, spec))
@@ -652,15 +712,18 @@ def build_force_control(task: Task) -> Derived:
 
 def force_law(sig: Signature, task: Task, spec: EnvironmentSpec, li: LawInputs,
               sym: SymbolicRobot | None = None) -> CoupledModel:
-    """Law (20) with (24)–(25) on the measurements ``li``: declare its reference and gain
-    inputs and tau_0, its outputs but the pivot ratio; the coupled model (on ``sym``, the
-    robot model a fused tick shares)."""
+    """Law (20) with (24)–(25) and the force integral on λ_A (``_active_force_reference``) on
+    the measurements ``li``: declare its reference and gain inputs and tau_0, its outputs but
+    the pivot ratio; the coupled model (on ``sym``, the robot model a fused tick shares). z_A
+    is held where the integral's own torque Jᵀ Λ_0 Q_A (1 + K_FA) K_IA z_A⁺ would pass an
+    effort limit (``robot.integral_hold``, as 000's and 001's integrals)."""
     d, k, r = spec.d, spec.k, spec.n_reactions
     lambda_A_m, lambda_R_m = _split(spec, li.lambda_m)
     a_K = e_K = cs.SX.zeros(0)
     if k:
         a_K, e_K = _position_reference(sig, "K", k, li.s[d:], li.s_dot[d:], "(24), 003")
-    lambda_A_ref = _force_reference(sig, "A", d, lambda_A_m, "(25), 003") if d else cs.SX.zeros(0)
+    active = _active_force_reference(sig, d, lambda_A_m) if d else None
+    lambda_A_ref = active.lambda_ref if active is not None else cs.SX.zeros(0)
     lambda_R_ref = _force_reference(sig, "R", r, lambda_R_m, "(24), 003") if r else cs.SX.zeros(0)
     tau_0 = sig.input("tau_0", task.robot.nv, PORT_TAU_0)
     env = environment_terms(spec, li.s, li.s_dot, li.params)
@@ -678,6 +741,12 @@ def force_law(sig: Signature, task: Task, spec: EnvironmentSpec, li: LawInputs,
                    _s_port("s̈_D", "(21), 003", "the environment's acceleration under "
                            "lambda_A_ref (the unobserved dynamics of (21))", "/s^2",
                            frame="s_D"))
+    if active is not None:  # the integral's torque per unit z_A: J^T Lambda_0 Q_A (1 + K_FA) K_IA
+        gain = cs.mtimes(cs.SX.eye(d) + active.K_F, active.K_I)
+        per_z = cs.mtimes(cm.osp.J.T, cm.osp.lambda_times(
+            cm.Q_times(gain, cs.SX.zeros(r, d), cs.SX.zeros(k, d))))
+        sig.output("z_A_next", integral_hold(task, active.z, active.z_plus, per_z),
+                   PORT_Z_A_NEXT)
     if r:
         sig.output("lambda_R_ref", lambda_R_ref, PORT_LAMBDA_R_REF)
     if k:

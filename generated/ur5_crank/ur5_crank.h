@@ -33,9 +33,9 @@
  *   ur5_crank_coupled_dynamics_eval          <= 2032 bytes
  *   ur5_crank_filter_measures_eval           <= 1328 bytes
  *   ur5_crank_environment_coordinates_eval   <= 848 bytes
- *   ur5_crank_force_control_eval             <= 2048 bytes
+ *   ur5_crank_force_control_eval             <= 2128 bytes
  *   ur5_crank_motion_control_eval            <= 2080 bytes
- *   ur5_crank_tick_003_force_eval            <= 3200 bytes
+ *   ur5_crank_tick_003_force_eval            <= 3264 bytes
  *   ur5_crank_tick_003_motion_eval           <= 3200 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
@@ -571,8 +571,8 @@ int ur5_crank_environment_coordinates_eval_batch(long n, const ur5_crank_environ
 /* sizeof of ur5_crank_environment_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_crank_environment_coordinates_sizeof(int which);
 
-/* ==== ur5_crank_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2048 bytes.
+/* ==== ur5_crank_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, z_A_next, lambda_R_ref, e_K, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2128 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -605,6 +605,17 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
  *   K_FA[1] lambda_A force gain: symmetric, 1 + K positive definite ((1 + K) e = 0 forces e = 0); |eig| < 1 if the measurement is one sample late
  *       unit 1; symbol K_FA; (25), 003
  *       checked: identity_plus_spd
+ *   z_A[1] integral of the active force error up to the previous tick (the previous z_A_next; 0 at the start)
+ *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A; z_A = int (lambda_A,des - lambda_A,m) dt, docs/003-dynamic-environments.md, the force integral
+ *   K_IA[1] integral gain of the active force, symmetric positive semi-definite (0: law (20) as printed); with (21) a constant model error decays as exp(-K_IA t); K_IA dt < 2 for the sampled loop
+ *       unit 1/s; frame: columns of Y_A; symbol K_IA; lambda_A,des + K_IA z_A in (25), docs/003-dynamic-environments.md, the force integral
+ *       checked: psd
+ *   z_A_max[1] bound of the integral per entry (anti-windup), >= 0: K_IA z_A_max is the largest force it adds (e.g. the desired press)
+ *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A,max; |z_A^+| <= z_A,max, docs/003-dynamic-environments.md, the force integral
+ *       checked: nonnegative
+ *   dt[1] sample time
+ *       unit s; symbol Deltat; z_A^+ = z_A + Deltat (lambda_A,des - lambda_A,m), docs/003-dynamic-environments.md, the force integral
+ *       checked: range
  *   lambda_R_des[4] desired lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,des; (24), 003
  *   K_FR[4x4, column-major] lambda_R force gain: symmetric, 1 + K positive definite ((1 + K) e = 0 forces e = 0); |eig| < 1 if the measurement is one sample late
@@ -628,6 +639,8 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
  *       unit N per m of s_D, N m per rad; frame: columns of Y_A; symbol lambda_A,ref; (25), 003
  *   s_ddot_D[1] the environment's acceleration under lambda_A_ref (the unobserved dynamics of (21))
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_D; symbol s_ddot_D; (21), 003
+ *   z_A_next[1] integral of the active force error after this tick (feed it back as z_A; a refused call zeroes it: keep z_A then)
+ *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A^+; z_A^+ = clamp(z_A + Deltat (lambda_A,des - lambda_A,m), -z_A,max, z_A,max), docs/003-dynamic-environments.md, the force integral
  *   lambda_R_ref[4] commanded lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,ref; (24), 003
  *   e_K[1] s_K_des - s_K
@@ -649,6 +662,10 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
 #define UR5_CRANK_FORCE_CONTROL_IN_K_V_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_IN_LAMBDA_A_DES_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_IN_K_FA_LEN 1
+#define UR5_CRANK_FORCE_CONTROL_IN_Z_A_LEN 1
+#define UR5_CRANK_FORCE_CONTROL_IN_K_IA_LEN 1
+#define UR5_CRANK_FORCE_CONTROL_IN_Z_A_MAX_LEN 1
+#define UR5_CRANK_FORCE_CONTROL_IN_DT_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_IN_LAMBDA_R_DES_LEN 4
 #define UR5_CRANK_FORCE_CONTROL_IN_K_FR_LEN 16
 #define UR5_CRANK_FORCE_CONTROL_IN_K_FR_ROWS 4
@@ -660,6 +677,7 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
 #define UR5_CRANK_FORCE_CONTROL_OUT_A_K_REF_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_A_REF_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_S_DDOT_D_LEN 1
+#define UR5_CRANK_FORCE_CONTROL_OUT_Z_A_NEXT_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_R_REF_LEN 4
 #define UR5_CRANK_FORCE_CONTROL_OUT_E_K_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_PIVOT_RATIO_LEN 1
@@ -677,6 +695,10 @@ typedef struct {
   casadi_real K_V[UR5_CRANK_FORCE_CONTROL_IN_K_V_LEN];
   casadi_real lambda_A_des[UR5_CRANK_FORCE_CONTROL_IN_LAMBDA_A_DES_LEN];
   casadi_real K_FA[UR5_CRANK_FORCE_CONTROL_IN_K_FA_LEN];
+  casadi_real z_A[UR5_CRANK_FORCE_CONTROL_IN_Z_A_LEN];
+  casadi_real K_IA[UR5_CRANK_FORCE_CONTROL_IN_K_IA_LEN];
+  casadi_real z_A_max[UR5_CRANK_FORCE_CONTROL_IN_Z_A_MAX_LEN];
+  casadi_real dt[UR5_CRANK_FORCE_CONTROL_IN_DT_LEN];
   casadi_real lambda_R_des[UR5_CRANK_FORCE_CONTROL_IN_LAMBDA_R_DES_LEN];
   casadi_real K_FR[UR5_CRANK_FORCE_CONTROL_IN_K_FR_LEN];
   casadi_real tau_0[UR5_CRANK_FORCE_CONTROL_IN_TAU_0_LEN];
@@ -688,16 +710,17 @@ typedef struct {
   casadi_real a_K_ref[UR5_CRANK_FORCE_CONTROL_OUT_A_K_REF_LEN];
   casadi_real lambda_A_ref[UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_A_REF_LEN];
   casadi_real s_ddot_D[UR5_CRANK_FORCE_CONTROL_OUT_S_DDOT_D_LEN];
+  casadi_real z_A_next[UR5_CRANK_FORCE_CONTROL_OUT_Z_A_NEXT_LEN];
   casadi_real lambda_R_ref[UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_R_REF_LEN];
   casadi_real e_K[UR5_CRANK_FORCE_CONTROL_OUT_E_K_LEN];
   casadi_real pivot_ratio[UR5_CRANK_FORCE_CONTROL_OUT_PIVOT_RATIO_LEN];
 } ur5_crank_force_control_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_crank_force_control_in flushed;  /* the inputs with |x| < UR5_CRANK_TINY_INPUT read as 0, when any is */
-  const casadi_real* arg[16];
-  casadi_real* res[9];
+  const casadi_real* arg[20];
+  casadi_real* res[10];
   casadi_int iw[1];
-  casadi_real w[231];
+  casadi_real w[236];
 } ur5_crank_force_control_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -874,8 +897,8 @@ int ur5_crank_motion_control_eval_batch(long n, const ur5_crank_motion_control_i
 /* sizeof of ur5_crank_motion_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_crank_motion_control_sizeof(int which);
 
-/* ==== ur5_crank_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3200 bytes.
+/* ==== ur5_crank_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, z_A_next, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3264 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -912,6 +935,17 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *   K_FA[1] lambda_A force gain: symmetric, 1 + K positive definite ((1 + K) e = 0 forces e = 0); |eig| < 1 if the measurement is one sample late
  *       unit 1; symbol K_FA; (25), 003
  *       checked: identity_plus_spd
+ *   z_A[1] integral of the active force error up to the previous tick (the previous z_A_next; 0 at the start)
+ *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A; z_A = int (lambda_A,des - lambda_A,m) dt, docs/003-dynamic-environments.md, the force integral
+ *   K_IA[1] integral gain of the active force, symmetric positive semi-definite (0: law (20) as printed); with (21) a constant model error decays as exp(-K_IA t); K_IA dt < 2 for the sampled loop
+ *       unit 1/s; frame: columns of Y_A; symbol K_IA; lambda_A,des + K_IA z_A in (25), docs/003-dynamic-environments.md, the force integral
+ *       checked: psd
+ *   z_A_max[1] bound of the integral per entry (anti-windup), >= 0: K_IA z_A_max is the largest force it adds (e.g. the desired press)
+ *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A,max; |z_A^+| <= z_A,max, docs/003-dynamic-environments.md, the force integral
+ *       checked: nonnegative
+ *   dt[1] sample time
+ *       unit s; symbol Deltat; z_A^+ = z_A + Deltat (lambda_A,des - lambda_A,m), docs/003-dynamic-environments.md, the force integral
+ *       checked: range
  *   lambda_R_des[4] desired lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,des; (24), 003
  *   K_FR[4x4, column-major] lambda_R force gain: symmetric, 1 + K positive definite ((1 + K) e = 0 forces e = 0); |eig| < 1 if the measurement is one sample late
@@ -935,6 +969,8 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *       unit N per m of s_D, N m per rad; frame: columns of Y_A; symbol lambda_A,ref; (25), 003
  *   s_ddot_D[1] the environment's acceleration under lambda_A_ref (the unobserved dynamics of (21))
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_D; symbol s_ddot_D; (21), 003
+ *   z_A_next[1] integral of the active force error after this tick (feed it back as z_A; a refused call zeroes it: keep z_A then)
+ *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A^+; z_A^+ = clamp(z_A + Deltat (lambda_A,des - lambda_A,m), -z_A,max, z_A,max), docs/003-dynamic-environments.md, the force integral
  *   lambda_R_ref[4] commanded lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,ref; (24), 003
  *   e_K[1] s_K_des - s_K
@@ -980,6 +1016,10 @@ size_t ur5_crank_motion_control_sizeof(int which);
 #define UR5_CRANK_TICK_003_FORCE_IN_K_V_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_IN_LAMBDA_A_DES_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_IN_K_FA_LEN 1
+#define UR5_CRANK_TICK_003_FORCE_IN_Z_A_LEN 1
+#define UR5_CRANK_TICK_003_FORCE_IN_K_IA_LEN 1
+#define UR5_CRANK_TICK_003_FORCE_IN_Z_A_MAX_LEN 1
+#define UR5_CRANK_TICK_003_FORCE_IN_DT_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_IN_LAMBDA_R_DES_LEN 4
 #define UR5_CRANK_TICK_003_FORCE_IN_K_FR_LEN 16
 #define UR5_CRANK_TICK_003_FORCE_IN_K_FR_ROWS 4
@@ -991,6 +1031,7 @@ size_t ur5_crank_motion_control_sizeof(int which);
 #define UR5_CRANK_TICK_003_FORCE_OUT_A_K_REF_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_A_REF_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_S_DDOT_D_LEN 1
+#define UR5_CRANK_TICK_003_FORCE_OUT_Z_A_NEXT_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_R_REF_LEN 4
 #define UR5_CRANK_TICK_003_FORCE_OUT_E_K_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_S_LEN 2
@@ -1019,6 +1060,10 @@ typedef struct {
   casadi_real K_V[UR5_CRANK_TICK_003_FORCE_IN_K_V_LEN];
   casadi_real lambda_A_des[UR5_CRANK_TICK_003_FORCE_IN_LAMBDA_A_DES_LEN];
   casadi_real K_FA[UR5_CRANK_TICK_003_FORCE_IN_K_FA_LEN];
+  casadi_real z_A[UR5_CRANK_TICK_003_FORCE_IN_Z_A_LEN];
+  casadi_real K_IA[UR5_CRANK_TICK_003_FORCE_IN_K_IA_LEN];
+  casadi_real z_A_max[UR5_CRANK_TICK_003_FORCE_IN_Z_A_MAX_LEN];
+  casadi_real dt[UR5_CRANK_TICK_003_FORCE_IN_DT_LEN];
   casadi_real lambda_R_des[UR5_CRANK_TICK_003_FORCE_IN_LAMBDA_R_DES_LEN];
   casadi_real K_FR[UR5_CRANK_TICK_003_FORCE_IN_K_FR_LEN];
   casadi_real tau_0[UR5_CRANK_TICK_003_FORCE_IN_TAU_0_LEN];
@@ -1030,6 +1075,7 @@ typedef struct {
   casadi_real a_K_ref[UR5_CRANK_TICK_003_FORCE_OUT_A_K_REF_LEN];
   casadi_real lambda_A_ref[UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_A_REF_LEN];
   casadi_real s_ddot_D[UR5_CRANK_TICK_003_FORCE_OUT_S_DDOT_D_LEN];
+  casadi_real z_A_next[UR5_CRANK_TICK_003_FORCE_OUT_Z_A_NEXT_LEN];
   casadi_real lambda_R_ref[UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_R_REF_LEN];
   casadi_real e_K[UR5_CRANK_TICK_003_FORCE_OUT_E_K_LEN];
   casadi_real s[UR5_CRANK_TICK_003_FORCE_OUT_S_LEN];
@@ -1046,10 +1092,10 @@ typedef struct {
 } ur5_crank_tick_003_force_out;
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_crank_tick_003_force_in flushed;  /* the inputs with |x| < UR5_CRANK_TINY_INPUT read as 0, when any is */
-  const casadi_real* arg[17];
-  casadi_real* res[19];
+  const casadi_real* arg[21];
+  casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[341];
+  casadi_real w[345];
 } ur5_crank_tick_003_force_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -59,7 +59,9 @@ PLANE_S0 = np.array([0.48, 0.0, 0.0])
 @dataclass(frozen=True)
 class Gains:
     """Scalar gains, applied as multiples of the identity: K_P, K_V on s_K (24), K_PD, K_VD on
-    s_D (26), K_FA on λ_A (25), K_FR on λ_R (24). ω = 10 rad/s, critically damped."""
+    s_D (26), K_FA on λ_A (25), K_FR on λ_R (24); K_IA (1/s) the force integral on λ_A and
+    z_A_max (N s) its bound (force_control; K_IA = 0: (25) as printed). ω = 10 rad/s,
+    critically damped."""
 
     K_P: float = 100.0
     K_V: float = 20.0
@@ -67,6 +69,8 @@ class Gains:
     K_VD: float = 20.0
     K_FA: float = 0.5
     K_FR: float = 0.5
+    K_IA: float = 0.0
+    z_A_max: float = 0.0
 
 
 @dataclass
@@ -129,10 +133,20 @@ def _gain_inputs(st: Setup, law: str, g: Gains) -> dict[str, np.ndarray]:
     if r:
         out["K_FR"] = g.K_FR * np.eye(r)
     if d and law == "force_control":
-        out["K_FA"] = g.K_FA * np.eye(d)
+        out.update(K_FA=g.K_FA * np.eye(d), K_IA=g.K_IA * np.eye(d),
+                   z_A_max=np.full(d, g.z_A_max))
     if d and law == "motion_control":
         out.update(K_PD=g.K_PD * np.eye(d), K_VD=g.K_VD * np.eye(d))
     return out
+
+
+def _integral_inputs(st: Setup, law: str, z_A: np.ndarray | None, dt: float
+                     ) -> dict[str, np.ndarray]:
+    """force_control's force integral state z_A (N s; None: 0) and sample time dt (s); none
+    for motion_control or d = 0."""
+    if not (st.d and law == "force_control"):
+        return {}
+    return {"z_A": np.zeros(st.d) if z_A is None else z_A, "dt": np.array([dt])}
 
 
 def plant_lambda(st: Setup, x: State, F: np.ndarray) -> np.ndarray:
@@ -175,11 +189,12 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
     steps = int(round(duration / dt))
     F_prev = None if F_start is None else np.asarray(F_start, float)
     tau_prev: np.ndarray | None = None
+    z_A = None  # the force integral's state (force_control with d >= 1), 0 at the start
 
     for k in range(steps):
         t = k * dt
         refs = references(t)
-        inputs = {**refs, **fixed}
+        inputs = {**refs, **fixed, **_integral_inputs(st, law, z_A, dt)}
         if off_model is None:
             control = partial(_fused_tick, st, law, x, s_prev, W, inputs)
         else:
@@ -210,6 +225,8 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
                 **{f"ref_{n}": np.asarray(v).copy() for n, v in refs.items()})
         F_prev, tau_prev = dyn.F, tau
         s_prev = m["s"]
+        if "z_A_next" in out:
+            z_A = np.asarray(out["z_A_next"], float).copy()
         h = dt / substeps
         for j in range(substeps):
             x = rk4_step(plant, t + j * h, x, tau, h)
@@ -250,8 +267,8 @@ def _separate_tick(st: Setup, law: str, x: State, s_prev: np.ndarray, W: np.ndar
 def held_wrench(st: Setup, law: str, x: State, refs: dict, gains: Gains) -> np.ndarray:
     """The plant's wrench at x under the fused tick with its force gains zero and a model
     measurement (F_m = 0, W = 1, the fit from x's own s): the torque that holds the desired
-    forces exactly, i.e. the late sensor's reading before the first tick."""
-    fixed = _gain_inputs(st, law, gains)
+    forces exactly, i.e. the late sensor's reading before the first tick (z_A = 0)."""
+    fixed = {**_gain_inputs(st, law, gains), **_integral_inputs(st, law, None, 1e-3)}
     zero = {n: np.zeros_like(v) for n, v in fixed.items() if n.startswith("K_F")}
     _, out = _fused_tick(st, law, x, x.y, np.eye(6), {**refs, **fixed, **zero}, np.zeros(6))
     return st.plant.solve(x, out["tau"], stabilize=False).F
@@ -697,9 +714,10 @@ def off_model_figures(clean: Result, noisy: Result) -> dict[str, float]:
 def w_independence(st: Setup, log: Log, law: str, metrics: list[np.ndarray],
                    gains: Gains = Gains(), ticks: int = 20) -> float:
     """max |τ(W) − τ(1)| / |τ(1)| over ``metrics`` at ``ticks`` logged ticks with the model
-    measurements v_m = J q̇ ∈ span T and F_m = the logged wrench ∈ span Y: W plays no role."""
+    measurements v_m = J q̇ ∈ span T and F_m = the logged wrench ∈ span Y: W plays no role
+    (z_A = 0)."""
     mod, fn = st.module, st.module[law]
-    fixed = _gain_inputs(st, law, gains)
+    fixed = {**_gain_inputs(st, law, gains), **_integral_inputs(st, law, None, 1e-3)}
     n = len(log["t"])
     worst = 0.0
     for k in np.linspace(0, n - 1, min(ticks, n)).astype(int):

@@ -716,12 +716,12 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
                  stiff: bool = False, duration: float = 2.5, scene: str = "") -> SceneRun:
     """003's spring plate on MuJoCo (module docstring): ``controller`` "force_control" (the
     generated tick_003_force: environment_coordinates -> filter_measures (W = 1) ->
-    force_control (20) with SPRING_PLATE_GAINS), "force_control_pi" (the same tick with
-    lambda_A,des + k_I z as its lambda_A,des: an outer integral, z the integral of
-    lambda_A,des - lambda_A,m (N s) over every tick, contact or not, clamped at |k_I z| <=
-    SPRING_PLATE_PRESS, k_I = SPRING_PLATE_KI; with (21) and a constant model error the
-    force error decays as exp(-k_I t) whatever K_FA) or "osc", "impedance" (the force along
-    n = -e_z); lambda_A,des
+    force_control (20) with SPRING_PLATE_GAINS, K_IA = 0), "force_control_pi" (the same tick
+    with its force integral on: K_IA = SPRING_PLATE_KI, z_A the integral of lambda_A,des -
+    lambda_A,m (N s) over every tick, contact or not, its z_A_next fed back, clamped at
+    |K_IA z_A| <= SPRING_PLATE_PRESS (z_A_max = SPRING_PLATE_PRESS / K_IA); with (21) and a
+    constant model error the force error decays as exp(-K_IA t) whatever K_FA) or "osc",
+    "impedance" (the force along n = -e_z); lambda_A,des
     ramped to SPRING_PLATE_PRESS over RAMP s, s_K,des = ``dynamic_environment.PLATE_PATH``'s
     line from PLATE_S0 (5 cm at 2 cm/s after MOVE s), phi_des = 0, lambda_R,des = 0, from
     rest at the task's robot.q_reference on the unloaded plate; friction ``mu``, ``stiff``
@@ -751,7 +751,10 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
     s_prev = np.concatenate([[0.0], s_K0])
     last: dict[str, np.ndarray] = {}
     k_i = SPRING_PLATE_KI if controller == "force_control_pi" else 0.0
-    z = 0.0  # N s: the integral of lambda_A,des - lambda_A,m (force_control_pi)
+    integral = {"K_IA": np.array([[k_i]]),  # z_A_max: 0 with the integral off (K_IA = 0)
+                "z_A_max": np.array([SPRING_PLATE_PRESS / k_i if k_i else 0.0]),
+                "dt": np.array([DT])}
+    z = np.zeros(1)  # N s: z_A, the integral of lambda_A,des - lambda_A,m (the law's state)
 
     def des(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return line(max(t - MOVE, 0.0), s_K0, velocity if t > MOVE else 0 * velocity, stop)
@@ -773,11 +776,9 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
         out = module["tick_003_force"](  # fit, filter and law (20) in one call
             q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=f_meas, W=np.eye(6), **params,
             s_K_des=s_K, s_dot_K_des=s_K_dot, s_ddot_K_des=s_K_ddot,
-            lambda_A_des=np.array([s.f_d + k_i * z]), lambda_R_des=np.zeros(2), **gains,
-            tau_0=-TAU_0 * x.v)
-        if k_i:  # every tick, those without contact too (momentum balance: docs/mujoco.md)
-            z = float(np.clip(z + DT * (s.f_d - float(np.asarray(out["lambda"])[0])),
-                              -SPRING_PLATE_PRESS / k_i, SPRING_PLATE_PRESS / k_i))
+            lambda_A_des=np.array([s.f_d]), lambda_R_des=np.zeros(2), **gains, z_A=z,
+            **integral, tau_0=-TAU_0 * x.v)
+        z = np.asarray(out["z_A_next"])  # every tick, those without contact too (docs/mujoco.md)
         s_prev = out["s"]
         last["w_m"] = np.asarray(out["s"])[:1]
         last.update(out)
@@ -787,7 +788,7 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
         return {"w": float(plant.data.qpos[w_adr]),
                 "w_m": float(last["w_m"][0]) if last else float("nan"),
                 "lambda_A_ref": float(last["lambda_A_ref"][0]) if last else float("nan"),
-                "integral": k_i * z}
+                "integral": k_i * float(z[0])}
 
     name = {"force_control": "generated", "force_control_pi": "generated_pi"}.get(controller,
                                                                                   controller)
