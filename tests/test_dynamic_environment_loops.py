@@ -11,7 +11,10 @@ Measured on the plant's own state and wrench against error dynamics derived here
 - forces, (25) and (24): (21) gives λ = λ_des + K_F (λ_des − λ_m) at the tick's start. The
   same-tick λ_m = λ gives (I + K_F) e_λ = 0, e_λ = 0 at once; the one-sample-late
   λ_m[k] = λ[k − 1] (Y constant, λ_des constant) gives e[k] = −K_F e[k − 1];
-- the environment under force control moves by its own dynamics B_E s̈_D + n_E = λ_A,ref (21).
+- the environment under force control moves by its own dynamics B_E s̈_D + n_E = λ_A,ref (21);
+- force_control's force integral against a constant model error Δ of (21) (a preload on the
+  plate the model lacks): e_A[k+1] = (1 − K_IA dt) e_A[k] to 0, where the proportional law
+  keeps −Δ / (1 + K_FA).
 
 Runs are short (0.03–0.6 s simulated).
 """
@@ -195,6 +198,25 @@ def test_the_spring_plate_moves_by_its_own_dynamics(pairs):
     assert f["own_dynamics_error"] <= bound
     assert f["own_dynamics_error"] <= 0.05 * f["travel"]
     assert f["own_dynamics_drift_error"] <= 0.05 * bound
+
+
+def test_the_force_integral_removes_a_constant_model_error(pairs):
+    """A 2 N preload on the plate that the task's n_E lacks (the kind of error the MuJoCo
+    contact's misread penetration makes, docs/mujoco.md) gives a constant Δ = λ_A − λ_A,ref
+    (spread < 1e-5 of it); at K_IA = 0 the error stays at −Δ / (1 + K_FA) (1e-5 N), at
+    K_IA = 5 s^-1 it falls by (1 − K_IA dt)^n over 0.6 s to 1e-4 relative, the exact
+    sampled decay of docs/003's derivation (e^(−K_IA t) to 0.8 %: n K_IA² dt² / 2)."""
+    module, task = pairs["ur5_spring_plate"]
+    off = de.plate_preload(module, task, 0.0, duration=0.05)
+    on = de.plate_preload(module, task, 5.0)
+    for res in (off, on):
+        f = res.figures
+        assert 0.5 < f["delta"] < de.PLATE_PRELOAD and f["delta_spread"] < 1e-5 * f["delta"]
+    assert off.figures["e_last"] == pytest.approx(off.predicted["e_proportional"], abs=1e-5)
+    assert on.figures["e_first"] == pytest.approx(off.figures["e_first"], abs=1e-12)
+    assert on.figures["ratio"] == pytest.approx(on.predicted["ratio"], rel=1e-4)
+    assert on.predicted["ratio"] == pytest.approx(np.exp(-5.0 * 0.598), rel=1e-2)
+    assert np.abs(on.log["out_z_A_next"]).max() < 10.0 / 5.0  # the clamp never acted
 
 
 def test_the_plate_s_K_error_decays_as_the_sampled_pd(pairs):

@@ -561,6 +561,55 @@ def plate_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
                          d_index=0)
 
 
+PLATE_PRELOAD = 2.0  # N: plate_preload's force on the plate that the task's n_E lacks
+
+
+def plate_preload(module: GeneratedModule, task: Task, K_IA: float, duration: float = 0.6,
+                  dt: float = 1e-3, gains: Gains = Gains(), press: float = 10.0,
+                  preload: float = PLATE_PRELOAD) -> Result:
+    """The force integral against a constant model error: the plant's plate carries a
+    ``preload`` (N, pushing back on the tool) that the task's n_E, hence the law's m, lacks;
+    force_control holds λ_A,des = ``press`` at s_K = PLATE_S0's with K_IA (1/s), z_A_max =
+    press / K_IA, the force measured in the same tick, from rest where the plate is in
+    equilibrium under it. (21) becomes λ_A = λ_A,ref + Δ, Δ constant: the proportional law
+    keeps e_A = λ_A,des − λ_A = −Δ / (1 + K_FA); with the integral e_A[k+1] = (1 − K_IA dt)
+    e_A[k] (docs/003-dynamic-environments.md, "The force integral"). Figures: e_A at the
+    first tick and the last, Δ = λ_A − λ_A,ref (mean, and its spread over the run), and the
+    ratio e_A[last] / e_A[1] against its prediction (1 − K_IA dt)^(n − 2)."""
+    import dataclasses
+
+    import sympy as sp
+
+    spec = task.environment
+    if spec is None or spec.d != 1:
+        raise ValueError(f"task '{task.name}': plate_preload needs one dynamic coordinate")
+    loaded = dataclasses.replace(spec, n_E=spec.n_E + sp.Matrix([preload]))
+    st = Setup(task, module, CoupledPlant(task.robot.model, SpecEnvironment(loaded),
+                                          task.robot.frame),
+               {"env_params": np.array(spec.defaults, dtype=float)} if spec.params else {})
+    k_p = SpecEnvironment(spec).params[2]
+    s_K0 = PLATE_S0[1:]
+    x0 = st.state_at(np.concatenate([[(press - preload) / k_p], s_K0]), reference_q(task))
+    r = st.n_reactions
+
+    def refs(t: float) -> dict[str, np.ndarray]:
+        return dict(s_K_des=s_K0, s_dot_K_des=np.zeros(3), s_ddot_K_des=np.zeros(3),
+                    lambda_A_des=_v(press), lambda_R_des=np.zeros(r))
+
+    bound = press / K_IA if K_IA else 0.0
+    log = run(st, "force_control", x0, refs, duration, dt,
+              dataclasses.replace(gains, K_IA=K_IA, z_A_max=bound), sensor="same")
+    e = press - log["lambda"][:, 0]
+    delta = log["lambda"][:, 0] - log["out_lambda_A_ref"][:, 0]
+    n = len(e)
+    figures = {"e_first": float(e[0]), "e_last": float(e[-1]),
+               "delta": float(delta.mean()), "delta_spread": float(np.ptp(delta)),
+               "ratio": float(e[-1] / e[1])}
+    predicted = {"e_proportional": float(-delta.mean() / (1 + gains.K_FA)),
+                 "ratio": float((1 - K_IA * dt) ** (n - 2))}
+    return Result(log, st, figures, predicted, {"e_A": e, "delta": delta})
+
+
 def _press_result(st: Setup, log: Log, dt: float, gains: Gains, press: float,
                   start_press: float, s_K0: np.ndarray, velocity: np.ndarray, stop: float,
                   d_index: int, checkpoint: float = 0.3) -> Result:
@@ -738,5 +787,6 @@ def _logged_refs(log: Log, k: int) -> dict[str, np.ndarray]:
 
 __all__ = ["Gains", "Result", "Setup", "crank_force", "crank_motion", "decoupled_control_000",
            "equality_with_000", "late_force_prediction", "off_model_components",
-           "off_model_figures", "own_dynamics", "plane_press", "plate_press", "run", "setup",
+           "off_model_figures", "own_dynamics", "plane_press", "plate_preload", "plate_press",
+           "run", "setup",
            "w_independence", "zoh_prediction"]
