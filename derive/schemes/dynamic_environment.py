@@ -640,9 +640,9 @@ def _force_reference(sig: Signature, which: str, n: int, lambda_m: cs.SX, equati
 
 _Z_A_UNIT = "N s for a length s_D, N m s for an angle"
 _EXTENSION = "docs/003-dynamic-environments.md, the force integral"
-PORT_Z_A_NEXT = Port(_Z_A_UNIT, "z_A⁺", "z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), -z_A,max, z_A,max), "
-                     + _EXTENSION, "integral of the active force error after this tick (feed "
-                     "it back as z_A; a refused call zeroes it: keep z_A then)",
+PORT_Z_A_NEXT = Port(_Z_A_UNIT, "z_A⁺", "z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), -z_A,max, "
+                     "z_A,max), " + _EXTENSION, "integral of the active force error after "
+                     "this tick (feed it back as z_A; a refused call zeroes it: keep z_A then)",
                      frame="columns of Y_A")
 
 
