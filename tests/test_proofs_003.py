@@ -269,6 +269,33 @@ def test_null_space_torque_is_nonzero_and_drops_out():
 
 # --- the error dynamics of (24)-(26) -------------------------------------------------------------
 
+def test_force_integral_removes_a_constant_model_error():
+    """force_control's force integral on (21) with a model error Δ (2 x 2, diagonal K_FA,
+    symmetric K_IA): e = −K_IA z − (I + K_FA)⁻¹ Δ, ė = −K_IA e (e^(−K_IA t) whatever K_FA
+    and Δ), sampled e[k+1] = (I − dt K_IA) e[k], Schur per component iff 0 < k_I dt < 2;
+    K_IA = 0 leaves the proportional −(I + K_FA)⁻¹ Δ."""
+    k0, k1, p, q, r, dt = sp.symbols("k0 k1 p q r dt", real=True)
+    K_F, K_I = sp.diag(k0, k1), sp.Matrix([[p, q], [q, r]])
+    e_of, A, A_d = dlm.force_integral_loop(K_F, K_I, dt)
+    z = sp.Matrix(sp.symbols("z0:2", real=True))
+    Delta = sp.Matrix(sp.symbols("Delta0:2", real=True))
+    assert sp.simplify(e_of - (-K_I * z - (sp.eye(2) + K_F).inv() * Delta)) == sp.zeros(2, 1)
+    assert A == -K_I and sp.simplify(A_d - (sp.eye(2) - dt * K_I)) == sp.zeros(2, 2)
+    e_off, A_off, _ = dlm.force_integral_loop(K_F, sp.zeros(2, 2), dt)
+    assert A_off == sp.zeros(2, 2) and sp.simplify(
+        e_off + (sp.eye(2) + K_F).inv() * Delta) == sp.zeros(2, 1)
+    kI = sp.symbols("kI0:2", positive=True)
+    _, _, A_diag = dlm.force_integral_loop(K_F, sp.diag(*kI), dt)
+    zz = sp.Symbol("z")
+    conditions = component_conditions(sp.expand((zz * sp.eye(2) - A_diag).det()), zz,
+                                      discrete=True)
+    assert len(conditions) == 2
+    for i, cond in enumerate(conditions):  # inside (0, 2) / dt every condition holds
+        for value, inside in ((sp.Rational(1, 2), True), (sp.Rational(5, 2), False)):
+            point = {kI[0]: 1000 * value, kI[1]: 1000 * value, dt: sp.Rational(1, 1000)}
+            assert all(c.subs(point) > 0 for c in cond) == inside, (i, cond)
+
+
 def test_error_dynamics_and_gain_conditions():
     """(21) + (24): e_K'' + K_V e_K' + K_P e_K = 0; (23) + (26): the same with K_PD, K_VD;
     (21) + (24), (25): (I + K_FR) e_lambdaR = 0, (I + K_FA) e_lambdaA = 0. Characteristic

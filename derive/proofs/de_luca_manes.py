@@ -420,6 +420,30 @@ def error_equations(k: int = 1, d: int = 1, f: int = 1) -> dict[str, list[sp.Mat
     return out
 
 
+def force_integral_loop(K_F: sp.MatrixBase, K_I: sp.MatrixBase, dt: sp.Expr
+                        ) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix]:
+    """The force integral of ``force_control`` (docs/003-dynamic-environments.md, "The force
+    integral") on (21) with a model error Δ: λ_A = λ_A,ref + Δ, λ_A,ref = λ′ + K_F (λ′ − λ_m),
+    λ′ = λ_des + K_I z, measured in the same tick (λ_m = λ_A), e = λ_des − λ_A (size of K_F).
+    Derived, not stated: the loop solved for e, then ż = e (continuous) or
+    z[k+1] = z[k] + dt e[k] (sampled, z[k] in λ′) with Δ and λ_des constant. Returns (e as a
+    function of z and Δ, A with ė = A e, A_d with e[k+1] = A_d e[k])."""
+    m = K_F.shape[0]
+    lam_des, e, z, Delta = (sp.Matrix(sp.symbols(f"{n}0:{m}", real=True))
+                            for n in ("lambda_des", "e", "z", "Delta"))
+    lam = lam_des - e
+    target = lam_des + K_I * z
+    loop = lam - (target + K_F * (target - lam)) - Delta                    # (21) + Δ, = 0
+    solution = sp.solve(list(loop), list(e), dict=True)[0]
+    e_of = sp.Matrix([sp.simplify(solution[x]) for x in e])
+    A = sp.simplify(e_of.jacobian(z))                                       # ė = ∂e/∂z ż
+    stepped = e_of.subs(dict(zip(z, z + dt * e_of, strict=True)), simultaneous=True)
+    A_d = sp.eye(m) + dt * A  # e is affine in z: e[k+1] = e[k] + A dt e[k], checked
+    if any(sp.simplify(x) != 0 for x in stepped - A_d * e_of):
+        raise ValueError("the sampled loop is not e[k+1] = (1 + dt A) e[k]")
+    return e_of, A, A_d
+
+
 # --- cross-paper ------------------------------------------------------------------------------
 
 def cross_paper_000(c: Interaction) -> dict[str, sp.Matrix]:
