@@ -59,7 +59,9 @@ PLANE_S0 = np.array([0.48, 0.0, 0.0])
 @dataclass(frozen=True)
 class Gains:
     """Scalar gains, applied as multiples of the identity: K_P, K_V on s_K (24), K_PD, K_VD on
-    s_D (26), K_FA on λ_A (25), K_FR on λ_R (24). ω = 10 rad/s, critically damped."""
+    s_D (26), K_FA on λ_A (25), K_FR on λ_R (24); K_IA (1/s) the force integral on λ_A and
+    z_A_max (N s) its bound (force_control; K_IA = 0: (25) as printed). ω = 10 rad/s,
+    critically damped."""
 
     K_P: float = 100.0
     K_V: float = 20.0
@@ -67,6 +69,8 @@ class Gains:
     K_VD: float = 20.0
     K_FA: float = 0.5
     K_FR: float = 0.5
+    K_IA: float = 0.0
+    z_A_max: float = 0.0
 
 
 @dataclass
@@ -129,10 +133,20 @@ def _gain_inputs(st: Setup, law: str, g: Gains) -> dict[str, np.ndarray]:
     if r:
         out["K_FR"] = g.K_FR * np.eye(r)
     if d and law == "force_control":
-        out["K_FA"] = g.K_FA * np.eye(d)
+        out.update(K_FA=g.K_FA * np.eye(d), K_IA=g.K_IA * np.eye(d),
+                   z_A_max=np.full(d, g.z_A_max))
     if d and law == "motion_control":
         out.update(K_PD=g.K_PD * np.eye(d), K_VD=g.K_VD * np.eye(d))
     return out
+
+
+def _integral_inputs(st: Setup, law: str, z_A: np.ndarray | None, dt: float
+                     ) -> dict[str, np.ndarray]:
+    """force_control's force integral state z_A (N s; None: 0) and sample time dt (s); none
+    for motion_control or d = 0."""
+    if not (st.d and law == "force_control"):
+        return {}
+    return {"z_A": np.zeros(st.d) if z_A is None else z_A, "dt": np.array([dt])}
 
 
 def plant_lambda(st: Setup, x: State, F: np.ndarray) -> np.ndarray:
@@ -175,11 +189,12 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
     steps = int(round(duration / dt))
     F_prev = None if F_start is None else np.asarray(F_start, float)
     tau_prev: np.ndarray | None = None
+    z_A = None  # the force integral's state (force_control with d >= 1), 0 at the start
 
     for k in range(steps):
         t = k * dt
         refs = references(t)
-        inputs = {**refs, **fixed}
+        inputs = {**refs, **fixed, **_integral_inputs(st, law, z_A, dt)}
         if off_model is None:
             control = partial(_fused_tick, st, law, x, s_prev, W, inputs)
         else:
@@ -210,6 +225,8 @@ def run(st: Setup, law: str, state0: State, references: References, duration: fl
                 **{f"ref_{n}": np.asarray(v).copy() for n, v in refs.items()})
         F_prev, tau_prev = dyn.F, tau
         s_prev = m["s"]
+        if "z_A_next" in out:
+            z_A = np.asarray(out["z_A_next"], float).copy()
         h = dt / substeps
         for j in range(substeps):
             x = rk4_step(plant, t + j * h, x, tau, h)
@@ -250,8 +267,8 @@ def _separate_tick(st: Setup, law: str, x: State, s_prev: np.ndarray, W: np.ndar
 def held_wrench(st: Setup, law: str, x: State, refs: dict, gains: Gains) -> np.ndarray:
     """The plant's wrench at x under the fused tick with its force gains zero and a model
     measurement (F_m = 0, W = 1, the fit from x's own s): the torque that holds the desired
-    forces exactly, i.e. the late sensor's reading before the first tick."""
-    fixed = _gain_inputs(st, law, gains)
+    forces exactly, i.e. the late sensor's reading before the first tick (z_A = 0)."""
+    fixed = {**_gain_inputs(st, law, gains), **_integral_inputs(st, law, None, 1e-3)}
     zero = {n: np.zeros_like(v) for n, v in fixed.items() if n.startswith("K_F")}
     _, out = _fused_tick(st, law, x, x.y, np.eye(6), {**refs, **fixed, **zero}, np.zeros(6))
     return st.plant.solve(x, out["tau"], stabilize=False).F
@@ -544,6 +561,55 @@ def plate_press(module: GeneratedModule, task: Task, duration: float = 3.0, dt: 
                          d_index=0)
 
 
+PLATE_PRELOAD = 2.0  # N: plate_preload's force on the plate that the task's n_E lacks
+
+
+def plate_preload(module: GeneratedModule, task: Task, K_IA: float, duration: float = 0.6,
+                  dt: float = 1e-3, gains: Gains = Gains(), press: float = 10.0,
+                  preload: float = PLATE_PRELOAD) -> Result:
+    """The force integral against a constant model error: the plant's plate carries a
+    ``preload`` (N, pushing back on the tool) that the task's n_E, hence the law's m, lacks;
+    force_control holds λ_A,des = ``press`` at s_K = PLATE_S0's with K_IA (1/s), z_A_max =
+    press / K_IA, the force measured in the same tick, from rest where the plate is in
+    equilibrium under it. (21) becomes λ_A = λ_A,ref + Δ, Δ constant: the proportional law
+    keeps e_A = λ_A,des − λ_A = −Δ / (1 + K_FA); with the integral e_A[k+1] = (1 − K_IA dt)
+    e_A[k] (docs/003-dynamic-environments.md, "The force integral"). Figures: e_A at the
+    first tick and the last, Δ = λ_A − λ_A,ref (mean, and its spread over the run), and the
+    ratio e_A[last] / e_A[1] against its prediction (1 − K_IA dt)^(n − 2)."""
+    import dataclasses
+
+    import sympy as sp
+
+    spec = task.environment
+    if spec is None or spec.d != 1:
+        raise ValueError(f"task '{task.name}': plate_preload needs one dynamic coordinate")
+    loaded = dataclasses.replace(spec, n_E=spec.n_E + sp.Matrix([preload]))
+    st = Setup(task, module, CoupledPlant(task.robot.model, SpecEnvironment(loaded),
+                                          task.robot.frame),
+               {"env_params": np.array(spec.defaults, dtype=float)} if spec.params else {})
+    k_p = SpecEnvironment(spec).params[2]
+    s_K0 = PLATE_S0[1:]
+    x0 = st.state_at(np.concatenate([[(press - preload) / k_p], s_K0]), reference_q(task))
+    r = st.n_reactions
+
+    def refs(t: float) -> dict[str, np.ndarray]:
+        return dict(s_K_des=s_K0, s_dot_K_des=np.zeros(3), s_ddot_K_des=np.zeros(3),
+                    lambda_A_des=_v(press), lambda_R_des=np.zeros(r))
+
+    bound = press / K_IA if K_IA else 0.0
+    log = run(st, "force_control", x0, refs, duration, dt,
+              dataclasses.replace(gains, K_IA=K_IA, z_A_max=bound), sensor="same")
+    e = press - log["lambda"][:, 0]
+    delta = log["lambda"][:, 0] - log["out_lambda_A_ref"][:, 0]
+    n = len(e)
+    figures = {"e_first": float(e[0]), "e_last": float(e[-1]),
+               "delta": float(delta.mean()), "delta_spread": float(np.ptp(delta)),
+               "ratio": float(e[-1] / e[1])}
+    predicted = {"e_proportional": float(-delta.mean() / (1 + gains.K_FA)),
+                 "ratio": float((1 - K_IA * dt) ** (n - 2))}
+    return Result(log, st, figures, predicted, {"e_A": e, "delta": delta})
+
+
 def _press_result(st: Setup, log: Log, dt: float, gains: Gains, press: float,
                   start_press: float, s_K0: np.ndarray, velocity: np.ndarray, stop: float,
                   d_index: int, checkpoint: float = 0.3) -> Result:
@@ -697,9 +763,10 @@ def off_model_figures(clean: Result, noisy: Result) -> dict[str, float]:
 def w_independence(st: Setup, log: Log, law: str, metrics: list[np.ndarray],
                    gains: Gains = Gains(), ticks: int = 20) -> float:
     """max |τ(W) − τ(1)| / |τ(1)| over ``metrics`` at ``ticks`` logged ticks with the model
-    measurements v_m = J q̇ ∈ span T and F_m = the logged wrench ∈ span Y: W plays no role."""
+    measurements v_m = J q̇ ∈ span T and F_m = the logged wrench ∈ span Y: W plays no role
+    (z_A = 0)."""
     mod, fn = st.module, st.module[law]
-    fixed = _gain_inputs(st, law, gains)
+    fixed = {**_gain_inputs(st, law, gains), **_integral_inputs(st, law, None, 1e-3)}
     n = len(log["t"])
     worst = 0.0
     for k in np.linspace(0, n - 1, min(ticks, n)).astype(int):
@@ -720,5 +787,6 @@ def _logged_refs(log: Log, k: int) -> dict[str, np.ndarray]:
 
 __all__ = ["Gains", "Result", "Setup", "crank_force", "crank_motion", "decoupled_control_000",
            "equality_with_000", "late_force_prediction", "off_model_components",
-           "off_model_figures", "own_dynamics", "plane_press", "plate_press", "run", "setup",
+           "off_model_figures", "own_dynamics", "plane_press", "plate_preload", "plate_press",
+           "run", "setup",
            "w_independence", "zoh_prediction"]
