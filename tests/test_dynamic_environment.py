@@ -493,8 +493,8 @@ def test_law_20_is_paper_000s_law_21(tasks, modules, states, rank_modules):
 def test_gauss_newton_that_does_not_converge_says_so(modules):
     """From a guess near the antipode of the crank (θ + 3.13 rad: the gradient nearly
     vanishes) ten steps do not reach the tolerance: status NOT_CONVERGED (+1) with the last
-    iterate kept (finite, its residual > 0, iterations = 10); a pose off the crank converges to
-    the least-squares s with the distance left in ``residual``."""
+    iterate kept (finite, its residual > 0 and within the residual tolerance, iterations =
+    10)."""
     f = modules["ur5_crank"]["environment_coordinates"]
     q = CASES["ur5_crank"][0]
     good = f(q=q, q_dot=np.zeros(6), s_guess=np.array([0.3, 0.0]), A=np.ones(6))
@@ -502,10 +502,39 @@ def test_gauss_newton_that_does_not_converge_says_so(modules):
     out = f(q=q, q_dot=np.zeros(6), s_guess=good["s"] + np.array([3.13, 0.0]), A=np.ones(6))
     assert f.last_status == 1 and out["converged"].item() == 0
     assert out["iterations"].item() == 10 and np.all(np.isfinite(out["s"]))
-    assert out["residual"].item() > 1e-6
-    off = f(q=q + np.array([0, 0.05, 0, 0, 0, 0]), q_dot=np.zeros(6), s_guess=good["s"],
-            A=np.ones(6))
-    assert f.last_status == 0 and off["residual"].item() > 0.01
+    # the last iterate near the pose (within the residual tolerance): OFF_MODEL, the larger
+    # degraded code, would hide NOT_CONVERGED above it
+    assert 1e-6 < out["residual"].item() < 1e-3
+
+
+def test_a_pose_off_the_environment_is_off_model(modules):
+    """The shoulder 0.05 rad off the crank: the fit converges to the least-squares s and
+    ``residual`` is the pose error left, |p_m - Γ(s_m)| (m, rad, 2-norm; the environment's own
+    Γ at s_m against the measured pose), above the residual tolerance: OFF_MODEL (+4) with the
+    outputs kept, in environment_coordinates and both fused ticks (status 0 before, as 001's
+    surface residual was: a law for a crank the arm does not hold; a scratch Unitree Z1 crank of
+    the hold-out pass returned 0 at an A-weighted residual of 1.25, 0.95 unweighted)."""
+    mod = modules["ur5_crank"]
+    f = mod["environment_coordinates"]
+    q = CASES["ur5_crank"][0]
+    good = f(q=q, q_dot=np.zeros(6), s_guess=np.array([0.3, 0.0]), A=np.ones(6))
+    assert f.last_status == 0 and good["residual"].item() < 1e-6  # q: near the crank
+    q_off = q + np.array([0, 0.05, 0, 0, 0, 0])
+    off = f(q=q_off, q_dot=np.zeros(6), s_guess=good["s"], A=np.array([1, 2, 3, 1, 2, 3.0]))
+    assert f.last_status == 4 and off["converged"].item() == 1
+    gamma = mod["environment"](s=off["s"], s_dot=np.zeros(2), env_params=np.array([0.05, 0.2]))
+    delta = off["p"] - gamma["p"]
+    delta[3:] = np.angle(np.exp(1j * delta[3:]))
+    assert off["residual"].item() == pytest.approx(np.linalg.norm(delta), rel=1e-12)
+    assert off["residual"].item() > 0.01
+    for tick in ("tick_003_force", "tick_003_motion"):
+        fn = mod[tick]
+        values = {p.name: (np.eye(p.shape[0]) if len(p.shape) == 2 else np.ones(p.shape))
+                  for p in fn.inputs}
+        values.update(q=q_off, q_dot=np.zeros(6), s_guess=good["s"], A=np.ones(6),
+                      F_m=np.zeros(6), env_params=np.array([0.05, 0.2]))
+        out = fn(**values)
+        assert fn.last_status == 4 and np.isfinite(out["tau"]).all(), (tick, fn.last_status)
 
 
 def test_geometric_pivots_refuse_a_rank_deficient_T(tmp_path):

@@ -833,7 +833,8 @@ def _fit_is_linear(task: str) -> bool:
 def test_not_converged_is_reported_with_outputs_kept(task):
     """A recipe per function kind with a "converged" output -> NOT_CONVERGED (+1) with the
     outputs kept (finite, not zero, the converged flag 0 on every sample, also where a larger
-    degraded code such as SATURATED wins) and the runtime returning them with ``last_status``
+    degraded code such as SATURATED wins; OFF_MODEL, a q off 003's environment, may hide a
+    converged least-squares fit) and the runtime returning them with ``last_status``
     1; a function kind with a converged output and no recipe fails. Skipped for a task where no
     port declares "converged"."""
     fns = [fn for fn, spec in MANIFESTS[task]["functions"].items() if _has_converged(spec)]
@@ -845,8 +846,10 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         if fn_name in GAUSS_NEWTON_FIT and _fit_is_linear(task):
-            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque
-            allowed = [CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque,
+            # a random q is off the environment (OFF_MODEL)
+            allowed = ([CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+                       + _degraded_by_state(fn.spec))
             assert np.isin(status, allowed).all(), status
             continue
         # a larger degraded code the function can return (SATURATED: the fused ticks' torque)
@@ -857,16 +860,20 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         # NOT_CONVERGED (a law may saturate on every sample: odd_crank's tick_003_motion, a
         # scratch task of the hold-out pass, 32 of 32 on seeds 0-7, its link of 50 kg m^2 on
         # joints limited to 15-60 N m)
-        clipped = _wrapper_clipped(fn, out)
+        # OFF_MODEL (003's fit: a random q is off the environment, the residual above its
+        # tolerance) hides both
+        off = status == CODE["OFF_MODEL"]
+        clipped = _wrapper_clipped(fn, out) & ~off
         assert (status[clipped] == CODE["SATURATED"]).all(), (status, clipped)
-        if not clipped.all():
-            assert (status[~clipped] == CODE["NOT_CONVERGED"]).any(), (status, clipped)
+        if not (clipped | off).all():
+            assert (status[~clipped & ~off] == CODE["NOT_CONVERGED"]).any(), (status, clipped)
         flag = next(p for p in fn.outputs if "converged" in p.checks)
-        assert not out[:, flag.offset : flag.offset + flag.size].any()
+        # (off the environment the fit may converge to its least-squares s: OFF_MODEL alone)
+        assert not out[~off, flag.offset : flag.offset + flag.size].any()
         assert np.isfinite(out).all() and (out != FILL).any()
         shown = status == CODE["NOT_CONVERGED"]
         fn(**samples[int(np.argmax(shown))])
-        assert fn.last_status == (CODE["NOT_CONVERGED"] if shown.any() else CODE["SATURATED"])
+        assert fn.last_status == (CODE["NOT_CONVERGED"] if shown.any() else status[0])
 
 
 def _wrapper_clipped(fn: GeneratedFunction, out: np.ndarray) -> np.ndarray:

@@ -52,6 +52,7 @@ from ..robot import (
     wrap_margin,
 )
 from ..surfaces import matrix_to_casadi
+from .constraint_surface import checked_residual
 
 if TYPE_CHECKING:
     from ..task import Task
@@ -483,8 +484,9 @@ PORT_A_FIT = Port("1/m^2, 1/rad^2", "A", "(19), 003", "diagonal weights of the p
 
 @dataclass(frozen=True)
 class CoordinatesTerms:
-    """The outputs of (18)–(19): s_m (e), p_m = k(q) (6), v = J q̇ (6), the weighted residual,
-    the count of steps above the tolerance, converged (1 or 0), the fit's pivot ratio."""
+    """The outputs of (18)–(19): s_m (e), p_m = k(q) (6), v = J q̇ (6), the residual |δ|₂
+    (m, rad: the pose error left at s_m, angle rows wrapped), the count of steps above the
+    tolerance, converged (1 or 0), the fit's pivot ratio."""
 
     s: cs.SX
     p: cs.SX
@@ -530,21 +532,24 @@ def coordinates_stage(spec: EnvironmentSpec, sym: SymbolicRobot, q_dot: cs.SX, s
         iterations += cs.if_else(step > GAUSS_NEWTON_TOLERANCE, 1, 0)
         s = s + ds
     delta, _ = error(s)
-    return CoordinatesTerms(s, p_m, v, cs.sqrt(cs.dot(delta, A * delta)), iterations,
+    return CoordinatesTerms(s, p_m, v, cs.norm_2(delta), iterations,
                             cs.if_else(step <= GAUSS_NEWTON_TOLERANCE, 1, 0), min_ratio(*pivots))
 
 
-def coordinates_outputs(sig: Signature, ct: CoordinatesTerms) -> None:
-    """Declare environment_coordinates' outputs but the pivot ratio."""
+def coordinates_outputs(sig: Signature, ct: CoordinatesTerms, task: Task) -> None:
+    """Declare environment_coordinates' outputs but the pivot ratio; the residual checked
+    against the task's residual tolerance (above it OFF_MODEL: the measured pose is off the
+    environment's Γ, as 001's surface residual)."""
     sig.output("s", ct.s, _s_port("s_m", "Γ(s_m) = p_m, (18), 003", "fitted environment "
                                   "coordinates (e)"))
     sig.output("p", ct.p, Port("m, rad", "p_m = k(q)", "(1), 003", "measured frame pose: "
                                "position, roll-pitch-yaw", frame="world position and "
                                "roll-pitch-yaw angles"))
     sig.output("v", ct.v, PORT_V_M)
-    sig.output("residual", ct.residual,
-               Port("1", "|p_m − Γ(s_m)|_A", "(19), 003", "weighted pose error left at s_m "
-                    "(angles wrapped)"))
+    sig.output("residual", ct.residual, checked_residual(
+        Port("m, rad", "|p_m − Γ(s_m)|", "(19), 003", "pose error left at s_m (2-norm over "
+             "the rows, angles wrapped): the measured frame's distance from the environment "
+             "model"), task))
     sig.output("iterations", ct.iterations,
                Port("1", "", "(19), 003", f"Gauss-Newton steps larger than "
                     f"{GAUSS_NEWTON_TOLERANCE!r} (of {GAUSS_NEWTON_ITERATIONS})"))
@@ -560,14 +565,15 @@ def build_environment_coordinates(task: Task) -> Derived:
         s <- s + (Γ_sᵀ A Γ_s)⁻¹ Γ_sᵀ A δ,  δ = p_m − Γ(s) with its angles wrapped to (−π, π],
 
     from s_guess (the previous tick's estimate), Γ_s = ∂Γ/∂s; p_m = k(q) (position and
-    roll-pitch-yaw), v = J q̇ (the measured twist for filter_measures); residual = |δ|_A at
-    the result; iterations = the steps larger than GAUSS_NEWTON_TOLERANCE; converged = 1 when
-    the last step is within it (else status NOT_CONVERGED, outputs the last iterate)."""
+    roll-pitch-yaw), v = J q̇ (the measured twist for filter_measures); residual = |δ|₂ at
+    the result (above the task's residual tolerance: OFF_MODEL, outputs kept); iterations =
+    the steps larger than GAUSS_NEWTON_TOLERANCE; converged = 1 when the last step is within
+    it (else status NOT_CONVERGED, outputs the last iterate)."""
     spec = environment_spec(task)
     sig = Signature("environment_coordinates")
     q, q_dot, s_guess, A = coordinates_inputs(sig, task, spec)
     ct = coordinates_stage(spec, SymbolicRobot(task.robot, q), q_dot, s_guess, A)
-    coordinates_outputs(sig, ct)
+    coordinates_outputs(sig, ct, task)
     sig.output("pivot_ratio", ct.pivot_ratio, PORT_PIVOT_RATIO)
     return sig.function()
 

@@ -55,7 +55,7 @@ def _tick_003(task: Task, name: str, law: Law) -> Derived:
     ct = de.coordinates_stage(spec, sym, q_dot, s_guess, A)
     ft = de.filter_stage(spec, ct.s, ct.v, F_m, W)
     cm = law(sig, task, spec, de.LawInputs(q, q_dot, ct.s, ft.s_dot, ft.lam, params), sym)
-    de.coordinates_outputs(sig, ct)
+    de.coordinates_outputs(sig, ct, task)
     de.filter_outputs(sig, ft)
     sig.output("pivot_ratio", min_ratio(ct.pivot_ratio, ft.pivot_ratio, cm.pivot_ratio),
                PORT_PIVOT_RATIO_TICK)

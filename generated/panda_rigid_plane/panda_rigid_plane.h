@@ -34,7 +34,7 @@
  *   panda_rigid_plane_filter_measures_eval   <= 1152 bytes
  *   panda_rigid_plane_environment_coordinates_eval <= 992 bytes
  *   panda_rigid_plane_force_control_eval     <= 2416 bytes
- *   panda_rigid_plane_tick_003_force_eval    <= 3776 bytes
+ *   panda_rigid_plane_tick_003_force_eval    <= 3760 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see PANDA_RIGID_PLANE_STATUS_* below. A refusal takes precedence over a
@@ -482,8 +482,9 @@ size_t panda_rigid_plane_filter_measures_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
@@ -667,7 +668,7 @@ int panda_rigid_plane_force_control_eval_batch(long n, const panda_rigid_plane_f
 size_t panda_rigid_plane_force_control_sizeof(int which);
 
 /* ==== panda_rigid_plane_tick_003_force(q, q_dot, s_guess, A, F_m, W, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3776 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3760 bytes.
  *
  * Inputs:
  *   q[7] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -725,8 +726,9 @@ size_t panda_rigid_plane_force_control_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)

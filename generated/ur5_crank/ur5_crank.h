@@ -35,8 +35,8 @@
  *   ur5_crank_environment_coordinates_eval   <= 848 bytes
  *   ur5_crank_force_control_eval             <= 2048 bytes
  *   ur5_crank_motion_control_eval            <= 2080 bytes
- *   ur5_crank_tick_003_force_eval            <= 3200 bytes
- *   ur5_crank_tick_003_motion_eval           <= 3200 bytes
+ *   ur5_crank_tick_003_force_eval            <= 3184 bytes
+ *   ur5_crank_tick_003_motion_eval           <= 3168 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_CRANK_STATUS_* below. A refusal takes precedence over a
@@ -512,8 +512,9 @@ size_t ur5_crank_filter_measures_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
@@ -554,7 +555,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[4];
   casadi_real* res[7];
   casadi_int iw[1];
-  casadi_real w[89];
+  casadi_real w[87];
 } ur5_crank_environment_coordinates_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -875,7 +876,7 @@ int ur5_crank_motion_control_eval_batch(long n, const ur5_crank_motion_control_i
 size_t ur5_crank_motion_control_sizeof(int which);
 
 /* ==== ur5_crank_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3200 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3184 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -945,8 +946,9 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
@@ -1049,7 +1051,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[17];
   casadi_real* res[19];
   casadi_int iw[1];
-  casadi_real w[341];
+  casadi_real w[339];
 } ur5_crank_tick_003_force_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -1067,7 +1069,7 @@ int ur5_crank_tick_003_force_eval_batch(long n, const ur5_crank_tick_003_force_i
 size_t ur5_crank_tick_003_force_sizeof(int which);
 
 /* ==== ur5_crank_tick_003_motion(q, q_dot, s_guess, A, F_m, W, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3200 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3168 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1146,8 +1148,9 @@ size_t ur5_crank_tick_003_force_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
@@ -1258,7 +1261,7 @@ typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs'
   const casadi_real* arg[20];
   casadi_real* res[20];
   casadi_int iw[1];
-  casadi_real w[337];
+  casadi_real w[335];
 } ur5_crank_tick_003_motion_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -35,8 +35,8 @@
  *   ur5_spring_plate_environment_coordinates_eval <= 1024 bytes
  *   ur5_spring_plate_force_control_eval      <= 1888 bytes
  *   ur5_spring_plate_motion_control_eval     <= 1920 bytes
- *   ur5_spring_plate_tick_003_force_eval     <= 3552 bytes
- *   ur5_spring_plate_tick_003_motion_eval    <= 3456 bytes
+ *   ur5_spring_plate_tick_003_force_eval     <= 3536 bytes
+ *   ur5_spring_plate_tick_003_motion_eval    <= 3440 bytes
  *
  * Status codes (negative: refused, every output zero but tau_safe; positive: usable but
  * degraded, the outputs kept): see UR5_SPRING_PLATE_STATUS_* below. A refusal takes precedence over a
@@ -512,8 +512,9 @@ size_t ur5_spring_plate_filter_measures_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
@@ -883,7 +884,7 @@ int ur5_spring_plate_motion_control_eval_batch(long n, const ur5_spring_plate_mo
 size_t ur5_spring_plate_motion_control_sizeof(int which);
 
 /* ==== ur5_spring_plate_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3552 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3536 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -953,8 +954,9 @@ size_t ur5_spring_plate_motion_control_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
@@ -1079,7 +1081,7 @@ int ur5_spring_plate_tick_003_force_eval_batch(long n, const ur5_spring_plate_ti
 size_t ur5_spring_plate_tick_003_force_sizeof(int which);
 
 /* ==== ur5_spring_plate_tick_003_motion(q, q_dot, s_guess, A, F_m, W, env_params, s_D_des, s_dot_D_des, s_ddot_D_des, K_PD, K_VD, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_D_ref, a_K_ref, lambda_R_ref, lambda_A, e_D, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3456 bytes.
+ * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3440 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -1158,8 +1160,9 @@ size_t ur5_spring_plate_tick_003_force_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] weighted pose error left at s_m (angles wrapped)
- *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
+ *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
