@@ -313,6 +313,9 @@ def build_robot(
                 f"cannot lock joint '{name}': no such joint "
                 f"(joints: {', '.join(model.names[1:])})"
             )
+    twice = sorted({name for name in lock if list(lock).count(name) > 1})
+    if twice:  # Pinocchio's buildReducedModel raised a ValueError naming no field
+        raise ModelError(f"lock: joint(s) {twice} listed more than once")
     unknown = set(lock_positions) - set(lock)
     if unknown:
         raise ModelError(f"lock_positions names joints that are not locked: {sorted(unknown)}")

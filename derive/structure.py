@@ -87,8 +87,10 @@ def _array(value: Any, shape: tuple[int, ...], where: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise StructureError(f"field '{where}' must be numbers of shape {shape}") from exc
     if isinstance(value, bool) or arr.shape != shape or not np.all(np.isfinite(arr)):
+        got = (f"shape {arr.shape}" if arr.shape != shape else  # NaN/Inf: said so, not the
+               f"{value!r}")                                        # (right) shape
         raise StructureError(f"field '{where}' must be finite numbers of shape {shape}, "
-                             f"got shape {arr.shape}")
+                             f"got {got}")
     return arr
 
 

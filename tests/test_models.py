@@ -303,6 +303,9 @@ def test_lock_entries_are_checked():
         load_urdf(urdf, "tool0", ["elbow_joint"], {"elbow_joint": ["a"]})
     with pytest.raises(ModelError, match="lock_positions.elbow_joint: must be finite"):
         load_urdf(urdf, "tool0", ["elbow_joint"], {"elbow_joint": [float("nan")]})
+    # a joint listed twice: Pinocchio's ValueError named no field (hold-out pass 3)
+    with pytest.raises(ModelError, match=r"lock: joint\(s\) \['elbow_joint'\] listed more "):
+        load_urdf(urdf, "tool0", ["elbow_joint", "elbow_joint"])
 
 
 @pytest.mark.parametrize(("robot", "frame", "renamed", "parent"), [

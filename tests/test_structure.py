@@ -167,6 +167,8 @@ BAD = {  # [codegen.structure] body -> the field the error must name, and what i
     'B = "rigid"': ("codegen.structure.B", "unknown value"),
     'v_e = "rigid"': ("codegen.structure.v_e", "unknown value"),
     "b_e = [0.0, 0.0]": ("codegen.structure.b_e", "shape (6,)"),
+    # a NaN of the right shape: the message said "got shape (6,)" (hold-out pass 3)
+    "b_e = [nan, 0.0, 0.0, 0.0, 0.0, 0.0]": ("codegen.structure.b_e", "got [nan, 0.0"),
     "k_p = [0.1, 0.1, 0.1]": ("codegen.structure.k_p", "shape (2,)"),
     "k_p = [-1.0, 0.0]": ("codegen.structure.k_p", "must be in (-1, 1)"),
     "k_p = [1.0, 0.0]": ("codegen.structure.k_p", "must be in (-1, 1)"),  # no k_i >= 0 fits
