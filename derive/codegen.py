@@ -122,15 +122,21 @@ class Registered:
 def _safe_kernel(fn: cs.Function, ports: Mapping[str, Port]) -> cs.Function | None:
     """The sub-kernel (q, q_dot) -> the ``safe`` output of ``fn`` (the same expression; it
     depends on q and q_dot only, which Signature checked), evaluated by the wrapper on a
-    refusal so that ``tau_safe`` is filled even where the main kernel cannot run."""
+    refusal so that ``tau_safe`` is filled even where the main kernel cannot run. Where a
+    torque command is rate-limited and its limits bound the total with an offset (a
+    torque_rate_limit with gravity_in_torque = false), the offset g(q) too: the wrapper clips
+    tau_safe to tau_prev +- r dt, then to -L - g .. L - g again (a tau_prev beyond that box
+    pulled tau_safe out of it: 942 N m on a 30 N m joint, hold-out pass 3)."""
     safe = [k for k in range(fn.n_out()) if ports[fn.name_out(k)].safe]
     if not safe:
         return None
     ins = fn.sx_in()
     outs = fn.call(ins)
     iq, iv = fn.index_in("q"), fn.index_in("q_dot")
-    return cs.Function(f"{fn.name()}_safe", [ins[iq], ins[iv]], [outs[safe[0]]],
-                       ["q", "q_dot"], [fn.name_out(safe[0])], {"cse": True})
+    chosen = [safe[0]] + [fn.index_out(p.limit_offset) for p in ports.values()
+                          if p.saturate and p.rate_limit is not None and p.limit_offset][:1]
+    return cs.Function(f"{fn.name()}_safe", [ins[iq], ins[iv]], [outs[k] for k in chosen],
+                       ["q", "q_dot"], [fn.name_out(k) for k in chosen], {"cse": True})
 
 
 class CodegenContext:
@@ -322,7 +328,9 @@ class CodegenContext:
                     # the rate limit of the torque command: tau_safe is clipped to it too
                     "rate_limit": next((p["rate_limit"] for p in outputs if p["rate_limit"]),
                                        None),
-                    "dt": next((p for p in inputs if p["name"] == "dt"), None)},
+                    "dt": next((p for p in inputs if p["name"] == "dt"), None),
+                    # the offset the safe kernel also returns (``_safe_kernel``), or None
+                    "offset": safe.name_out(1) if safe.n_out() > 1 else None},
                 # one workspace serves both kernels
                 "sz_arg": max(int(k.sz_arg()) for k in kernels),
                 "sz_res": max(int(k.sz_res()) for k in kernels),

@@ -320,3 +320,39 @@ def test_task_damping_per_joint(tmp_path):
     task = load_task(path)
     default = joint_damping(load_task(ROOT / "tasks" / "ur5_edge.toml"))
     assert joint_damping(task) == default[:2] + (0.5,) + default[3:]
+
+
+def test_rate_limited_tau_safe_stays_within_the_limits_with_gravity_added(tmp_path):
+    """torque_rate_limit with gravity_in_torque = false: the effort limits bound tau_safe + g
+    also where tau_prev lies beyond them (the rate band pulled tau_safe out of the box before:
+    a scratch Unitree Z1 task of the hold-out pass handed over 942 N m on a 30 N m joint, on
+    accepted and refused calls alike). Within the band it is still the rate-limited value."""
+    from hybridgen.derive.codegen import generate
+
+    text = (ROOT / "tasks" / "ur5_edge.toml").read_text().replace('name = "ur5_edge"',
+                                                                    'name = "ur5_rate_nog"')
+    text = text.replace('frame = "tool0"\n', 'frame = "tool0"\n'
+                        f"effort_limits = {{ shoulder_pan_joint = {OVERRIDE} }}\n"
+                        f"torque_rate_limit = {RATE}\ngravity_in_torque = false\n", 1)
+    path = tmp_path / "ur5_rate_nog.toml"
+    path.write_text(text)
+    task = load_task(path)
+    generate(task, tmp_path / "ur5_rate_nog")
+    fn = load(tmp_path / "ur5_rate_nog")["decoupled_control"]
+    limits = np.array(effort_limits(task))
+    q, q_dot = np.array([0.3, -1.0, 1.2, 0.4, 0.9, 0.7]), np.array([0.5, -0.3, 0.2, 0, 0.1, 0])
+    g = _gravity(task.robot, q)
+    far = np.array([1e3, -1e3, 1e3, -1e3, 1e3, -1e3])  # N m: beyond every limit
+    values = _edge_inputs(q, q_dot, 2, tau_prev=far, dt=np.array([1e-3]))
+    out = fn(**values)
+    assert fn.last_status == CODE["SATURATED"]
+    assert np.allclose(out["g"], g, rtol=1e-12, atol=1e-12)
+    assert (np.abs(out["tau_safe"] + g) <= limits * (1 + 1e-12)).all(), out["tau_safe"] + g
+    assert np.allclose(out["tau_safe"], np.sign(far) * limits - g, rtol=0, atol=1e-9)  # edge
+    with pytest.raises(InputError) as err:  # a refusal (A not symmetric): the same clip
+        fn(**{**values, "A": np.triu(np.ones((6, 6)))})
+    kept = err.value.kept["tau_safe"]
+    assert np.allclose(kept, out["tau_safe"], rtol=0, atol=1e-12)
+    near = -0.5 * g  # inside the box: tau_prev + g = g / 2
+    inside = fn(**{**values, "tau_prev": near})["tau_safe"]
+    assert (np.abs(inside - near) <= RATE * 1e-3 * (1 + 1e-12)).all()
