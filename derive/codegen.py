@@ -88,6 +88,40 @@ TEMPLATES = jinja2.Environment(
 )
 
 
+def c_comment(text: str) -> str:
+    """``text`` safe inside a C block comment: no comment delimiters (``*/``, ``/*``), no
+    trigraph (``??/`` splices a line under -std=c99), no line break, ASCII only (a character
+    beyond it as its ``\\uXXXX`` name). A URDF's link and joint names and a task's paths are any
+    XML or TOML string (a frame named ``tip */ ...`` ended the banner's comment: the generated
+    C did not compile, hold-out pass 3)."""
+    text = "".join(" " if ord(c) < 32 or ord(c) == 127 else c if ord(c) < 128
+                   else f"\\u{ord(c):04x}" for c in text)
+    for old, new in (("*/", "* /"), ("/*", "/ *"), ("??", "? ?")):
+        while old in text:
+            text = text.replace(old, new)
+    return text
+
+
+def c_string(text: str) -> str:
+    """``text`` as the body of a C99 string literal: backslash, quote and ``?`` (trigraphs)
+    escaped, every byte outside printable ASCII as a three-digit octal escape of its UTF-8
+    encoding (the literal's bytes are the name's)."""
+    out = []
+    for byte in text.encode():
+        c = chr(byte)
+        if c in '\\"?':
+            out.append("\\" + c)
+        elif 32 <= byte < 127:
+            out.append(c)
+        else:
+            out.append(f"\\{byte:03o}")
+    return "".join(out)
+
+
+TEMPLATES.filters["c_comment"] = c_comment
+TEMPLATES.filters["c_string"] = c_string
+
+
 def sx_operation_count(fn: cs.Function) -> int:
     """Number of arithmetic operations in an SX function's algorithm (inputs, outputs and
     constants excluded)."""
@@ -245,7 +279,7 @@ class CodegenContext:
         return c_code, h_code
 
     def _comment_banner(self) -> str:
-        return "/* " + "\n * ".join(self.banner.split("\n")) + "\n */\n"
+        return "/* " + "\n * ".join(c_comment(line) for line in self.banner.split("\n")) + "\n */\n"
 
     @staticmethod
     def _ports(reg: Registered, inputs: bool) -> list[tuple[str, cs.Sparsity, Port]]:

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hybridgen.derive.codegen import generate
@@ -232,3 +233,50 @@ def test_harmless_fp_flags_compile_cleanly(tmp_path, flag):
     compiles under the strict flags, warning-free."""
     proc = _compile_panda(tmp_path, *([flag] if flag else []))
     assert proc.returncode == 0 and "#error" not in proc.stderr, proc.stderr
+
+
+ODD_FRAME = 'tip */ #define X \\ "\u00e9" ??/'  # a comment's end, a quote, a trigraph, UTF-8
+ODD_JOINT = 'j2 */ "x" ??= \u00e9'
+
+
+def test_odd_urdf_names_compile_strictly(tmp_path):
+    """Link and joint names are any XML string and reach the C: the banner and the joints'
+    comment (c_comment: no delimiter, trigraph or non-ASCII left) and the joints table's string
+    literals (c_string: escaped, the bytes of the UTF-8 name). A frame named ``tip */ ...``
+    ended the banner's comment and the generated C did not compile (hold-out pass 3); now it
+    compiles strictly, is ASCII, and ``<task>_joints[1].name`` is the URDF's name."""
+    import ctypes
+    from xml.sax.saxutils import quoteattr
+
+    from hybridgen.runtime import load
+
+    urdf = (ROOT / "tasks" / "robots" / "odd_arm.urdf").read_text()
+    urdf = urdf.replace('<child link="tool"/>', f"<child link={quoteattr(ODD_FRAME)}/>")
+    urdf = urdf.replace('<link name="tool"/>', f"<link name={quoteattr(ODD_FRAME)}/>")
+    urdf = urdf.replace('<joint name="j2"', f"<joint name={quoteattr(ODD_JOINT)}")
+    (tmp_path / "odd.urdf").write_text(urdf, encoding="utf-8")
+    frame = json.dumps(ODD_FRAME)  # a TOML basic string is a JSON string here
+    (tmp_path / "odd_names.toml").write_text(
+        f'name = "odd_names"\n[robot]\nurdf = "odd.urdf"\nframe = {frame}\n'
+        f"effort_limits = {{ {json.dumps(ODD_JOINT)} = 50.0 }}\n"
+        '[codegen]\nfunctions = ["dynamics"]\n', encoding="utf-8")
+    folder = generate(load_task(tmp_path / "odd_names.toml"), tmp_path / "gen" / "odd_names")
+    for suffix in (".c", ".h"):
+        assert (folder / f"odd_names{suffix}").read_bytes().isascii()
+    proc = subprocess.run([compiler(), *STRICT, "-c", str(folder / "odd_names.c"), "-o",
+                           str(tmp_path / "odd.o")], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    module = load(folder)
+    out = module["dynamics"](q=np.array([0, 0, 0, 0, 1.0, 0, 0]), q_dot=np.zeros(6))  # j5: (1, 0)
+    assert np.isfinite(out["M"]).all()
+    lib = ctypes.CDLL(str(module.library_path))
+
+    class Joint(ctypes.Structure):  # odd_names_joint_info (odd_names.h)
+        _fields_ = [("name", ctypes.c_char_p), ("kind", ctypes.c_int), ("idx_q", ctypes.c_int),
+                    ("idx_v", ctypes.c_int), ("lower", ctypes.c_double),
+                    ("upper", ctypes.c_double), ("velocity", ctypes.c_double),
+                    ("effort", ctypes.c_double)]
+
+    joints = (Joint * 2).in_dll(lib, "odd_names_joints")
+    assert joints[0].name.decode() == "j1"
+    assert joints[1].name.decode() == ODD_JOINT and joints[1].effort == 50.0
