@@ -238,7 +238,9 @@ def assert_safe_torque(fn: GeneratedFunction, samples: list[dict[str, np.ndarray
     """tau_safe of refused samples: zero where q or q_dot is not finite, else finite, within
     the effort limits (tau_safe + g where the robot adds g: gravity_in_torque = false, g from
     the kernel), and equal to the kernel's own tau_safe at that (q, q_dot) (the same
-    expression, here from a valid sample with the state replaced)."""
+    expression, here from a valid sample with the state replaced, and with the sample's
+    tau_prev and dt where a torque_rate_limit clips tau_safe: a rate-limited task of
+    HYBRIDGEN_EXTRA_GENERATED failed 16 of these against the valid sample's tau_prev)."""
     spec = next(p for p in fn.spec["outputs"] if "saturate" in p["checks"])
     limits = np.array([np.inf if x is None else x for x in spec["limits"]])
     base = valid_inputs(fn)[0]
@@ -254,8 +256,11 @@ def assert_safe_torque(fn: GeneratedFunction, samples: list[dict[str, np.ndarray
                                 float).reshape(-1)
         assert np.isfinite(safe).all() and (np.abs(safe + offset) <= limits * (1 + 1e-15)).all(), \
             safe
+        # a torque_rate_limit clips tau_safe to the sample's own tau_prev +- r dt (or not,
+        # where those are not finite or dt is out of range): they come with the state
+        rate = {k: np.asarray(values[k], float) for k in ("tau_prev", "dt") if k in values}
         try:
-            expected = fn(**{**base, "q": q, "q_dot": q_dot})["tau_safe"]
+            expected = fn(**{**base, "q": q, "q_dot": q_dot, **rate})["tau_safe"]
         except (StatusError, InputError) as err:  # the state refused with base's other inputs
             expected = err.kept["tau_safe"]
         assert np.allclose(safe, expected, rtol=1e-12, atol=1e-12), (safe, expected)
