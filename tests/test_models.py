@@ -399,3 +399,50 @@ def test_odd_arm_matches_pinocchio_on_the_raw_urdf():
             record("wrapped", again[key], dyn[key])
         assert module["dynamics"].last_status == 0
     assert max(worst.values()) <= 1e-12, worst
+
+
+BAXTER_LEFT_LOCK = ["head_pan", "l_gripper_l_finger_joint", "l_gripper_r_finger_joint",
+                    "r_gripper_l_finger_joint", "r_gripper_r_finger_joint",
+                    *(f"right_{j}" for j in ("s0", "s1", "e0", "e1", "w0", "w1", "w2"))]
+
+
+def test_baxter_left_arm_out_of_its_tree_against_pinocchio(tmp_path):
+    """A hold-out robot (pass 3): Baxter's left arm, 7 joints with offset wrists, out of a
+    19-joint tree whose <mimic> gripper fingers are locked (unlocked, they are refused: the
+    mimic test above), generated and called: M, h, g, the frame pose, J and J̇q̇ of
+    ``dynamics`` equal Pinocchio's reduced model's on 50 random states (1e-12 relative;
+    measured 1.3e-15)."""
+    try:
+        urdf = example_robot_urdf("baxter")
+    except ModelError as exc:
+        pytest.skip(f"example-robot-data without baxter: {exc}")
+    path = tmp_path / "baxter_left.toml"
+    path.write_text(f'name = "baxter_left"\n[robot]\nurdf = "{urdf}"\nframe = "left_gripper"\n'
+                    f"lock = {json.dumps(BAXTER_LEFT_LOCK)}\n")
+    task = load_task(path)
+    assert task.robot.nv == 7
+    fn = load(generate(task, tmp_path / "baxter_left"))["dynamics"]
+    full = pin.buildModelFromUrdf(str(urdf))
+    model = pin.buildReducedModel(full, [full.getJointId(j) for j in BAXTER_LEFT_LOCK],
+                                  pin.neutral(full))
+    data, frame = model.createData(), model.getFrameId("left_gripper")
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(50):
+        q, v = rng.uniform(-3, 3, 7), rng.uniform(-2, 2, 7)
+        out = fn(q=q, q_dot=v)
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        h = pin.rnea(model, data, q, v, np.zeros(7))
+        g = pin.computeGeneralizedGravity(model, data, q)
+        pin.computeJointJacobians(model, data, q)
+        pin.framesForwardKinematics(model, data, q)
+        J = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        pose = data.oMf[frame].homogeneous
+        pin.forwardKinematics(model, data, q, v, np.zeros(7))
+        pin.updateFramePlacements(model, data)
+        a = pin.getFrameClassicalAcceleration(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        for key, ref in (("M", M), ("h", h), ("g", g), ("oMf", pose), ("J", J),
+                         ("J_dot_q_dot", a.vector)):
+            worst = max(worst, np.abs(out[key] - ref).max() / max(1.0, np.abs(ref).max()))
+    assert worst < 1e-12, worst
