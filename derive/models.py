@@ -518,6 +518,11 @@ def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
         if kind not in ("revolute", "continuous", "prismatic"):
             continue
         limit = joint.find("limit")
+        if limit is not None:  # urdfdom's error names no joint (NaN, inf, text: "not a valid
+            for key in ("effort", "velocity"):  # URDF model"; negative: min > max)
+                value = _numbers(limit, key, 1, f"{where} limit", "0")[0]
+                if value < 0:
+                    raise ModelError(f"{where} limit: '{key}' must be >= 0, got {value:g}")
         if kind != "continuous" and limit is not None:
             lower = _numbers(limit, "lower", 1, f"{where} limit", "0")[0]
             upper = _numbers(limit, "upper", 1, f"{where} limit", "0")[0]

@@ -230,6 +230,14 @@ def test_valid_chain_loads(tmp_path):
          r"joint 'j2' limit: lower 1.8 > upper -1.8 \(swapped\?\)"),
         ({"limit2": '<limit lower="-1" upper="nan" effort="10" velocity="2"/>'},
          "joint 'j2' limit: 'upper' must be finite"),
+        # effort and velocity (hold-out pass 3: urdfdom's "not a valid URDF model" named no
+        # joint for NaN, inf or text, and "min_effort > max_effort" for a negative value)
+        ({"limit2": '<limit lower="-1" upper="1" effort="nan" velocity="2"/>'},
+         "joint 'j2' limit: 'effort' must be finite, got 'nan'"),
+        ({"limit2": '<limit lower="-1" upper="1" effort="10" velocity="fast"/>'},
+         "joint 'j2' limit: 'velocity' must be 1 number"),
+        ({"limit2": '<limit lower="-1" upper="1" effort="-10" velocity="2"/>'},
+         "joint 'j2' limit: 'effort' must be >= 0, got -10"),
         # l2 massless: j2 carries nothing, M_22 = 0 at every configuration.
         ({"l2": '<mass value="0"/><inertia ixx="0" iyy="0" izz="0"/>'},
          "joint 'j2' moves no inertia .*links l2, tip"),
@@ -242,6 +250,7 @@ def test_valid_chain_loads(tmp_path):
     ids=["negative_mass", "nan_mass", "inf_mass", "mass_not_a_number", "mass_missing",
          "negative_moment", "indefinite", "nan_inertia",
          "zero_axis", "nan_axis", "short_axis", "inf_origin", "swapped_limits", "nan_limit",
+         "nan_effort", "velocity_not_a_number", "negative_effort",
          "massless_moving_body",
          "singular_M"],
 )
