@@ -549,7 +549,8 @@ def coordinates_outputs(sig: Signature, ct: CoordinatesTerms, task: Task) -> Non
     sig.output("residual", ct.residual, checked_residual(
         Port("m, rad", "|p_m − Γ(s_m)|", "(19), 003", "pose error left at s_m (2-norm over "
              "the rows, angles wrapped): the measured frame's distance from the environment "
-             "model"), task))
+             "model; above the tolerance the call returns STATUS_OFF_MODEL",
+             frame="norm in world position and roll-pitch-yaw angles"), task))
     sig.output("iterations", ct.iterations,
                Port("1", "", "(19), 003", f"Gauss-Newton steps larger than "
                     f"{GAUSS_NEWTON_TOLERANCE!r} (of {GAUSS_NEWTON_ITERATIONS})"))

@@ -512,8 +512,8 @@ size_t ur5_crank_filter_measures_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
- *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model; above the tolerance the call returns STATUS_OFF_MODEL
+ *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles; symbol |p_m - Gamma(s_m)|; (19), 003
  *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
@@ -946,8 +946,8 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
- *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model; above the tolerance the call returns STATUS_OFF_MODEL
+ *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles; symbol |p_m - Gamma(s_m)|; (19), 003
  *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
@@ -1148,8 +1148,8 @@ size_t ur5_crank_tick_003_force_sizeof(int which);
  *       unit m, rad; frame: world position and roll-pitch-yaw angles; symbol p_m = k(q); (1), 003
  *   v[6] measured frame twist [v; w]
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
- *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model
- *       unit m, rad; symbol |p_m - Gamma(s_m)|; (19), 003
+ *   residual[1] pose error left at s_m (2-norm over the rows, angles wrapped): the measured frame's distance from the environment model; above the tolerance the call returns STATUS_OFF_MODEL
+ *       unit m, rad; frame: norm in world position and roll-pitch-yaw angles; symbol |p_m - Gamma(s_m)|; (19), 003
  *       checked: residual
  *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
  *       unit 1; (19), 003
