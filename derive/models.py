@@ -313,6 +313,9 @@ def build_robot(
                 f"cannot lock joint '{name}': no such joint "
                 f"(joints: {', '.join(model.names[1:])})"
             )
+    twice = sorted({name for name in lock if list(lock).count(name) > 1})
+    if twice:  # Pinocchio's buildReducedModel raised a ValueError naming no field
+        raise ModelError(f"lock: joint(s) {twice} listed more than once")
     unknown = set(lock_positions) - set(lock)
     if unknown:
         raise ModelError(f"lock_positions names joints that are not locked: {sorted(unknown)}")
@@ -515,6 +518,11 @@ def check_urdf_physics(root: ET.Element, source: str = "URDF") -> None:
         if kind not in ("revolute", "continuous", "prismatic"):
             continue
         limit = joint.find("limit")
+        if limit is not None:  # urdfdom's error names no joint (NaN, inf, text: "not a valid
+            for key in ("effort", "velocity"):  # URDF model"; negative: min > max)
+                value = _numbers(limit, key, 1, f"{where} limit", "0")[0]
+                if value < 0:
+                    raise ModelError(f"{where} limit: '{key}' must be >= 0, got {value:g}")
         if kind != "continuous" and limit is not None:
             lower = _numbers(limit, "lower", 1, f"{where} limit", "0")[0]
             upper = _numbers(limit, "upper", 1, f"{where} limit", "0")[0]
