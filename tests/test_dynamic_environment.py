@@ -324,7 +324,9 @@ def test_force_integral_off_is_law_20_bit_for_bit(name, fn_name, modules):
     """K_IA = 0: every output of the C before the force integral (``PINNED``) comes back bit
     for bit, with its status, whatever z_A, z_A_max and dt; z_A_next is then
     clamp(z_A + dt (lambda_A,des - lambda_A,m), -z_A_max, z_A_max) exactly (lambda_A,m the
-    input lambda_m's, or the tick's filtered lambda)."""
+    input lambda_m's, or the tick's filtered lambda). The tick's ``residual`` is left out: it
+    is |p_m - Gamma(s_m)| unweighted since the pinned C (the OFF_MODEL check; it was
+    A-weighted), which ``test_a_pose_off_the_environment_is_off_model`` checks."""
     fn = modules[name][fn_name]
     rng = np.random.default_rng(5)
     for row in json.loads(PINNED.read_text())[name][fn_name]:
@@ -334,6 +336,8 @@ def test_force_integral_off_is_law_20_bit_for_bit(name, fn_name, modules):
         assert fn.last_status == row["status"]
         assert set(out) == set(row["outputs"]) | {"z_A_next"}
         for key, value in row["outputs"].items():
+            if key == "residual" and fn_name == "tick_003_force":
+                continue
             np.testing.assert_array_equal(out[key], np.reshape(value, np.shape(out[key])),
                                           err_msg=key)
         lam_m = (np.asarray(row["inputs"]["lambda_m"])[:1] if fn_name == "force_control"
@@ -598,6 +602,8 @@ def test_a_pose_off_the_environment_is_off_model(modules):
                   for p in fn.inputs}
         values.update(q=q_off, q_dot=np.zeros(6), s_guess=good["s"], A=np.ones(6),
                       F_m=np.zeros(6), env_params=np.array([0.05, 0.2]))
+        if "dt" in values:  # tick_003_force's force integral: a tick within DT_RANGE
+            values["dt"] = np.array([1e-3])
         out = fn(**values)
         assert fn.last_status == 4 and np.isfinite(out["tau"]).all(), (tick, fn.last_status)
 

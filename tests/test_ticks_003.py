@@ -2,9 +2,9 @@
 equals ``environment_coordinates`` -> ``filter_measures`` -> ``force_control`` and
 ``tick_003_motion`` the same with ``motion_control``, to 1e-12 relative on 16 seeded states
 per task (the robot on its environment, a perturbed guess of s, a wrench and a twist off the
-model, random SPD W, gains and references), with the same status codes (OK, NOT_CONVERGED
-from the crank's antipodal guesses, SATURATED), the refusing stage's code for one refusal per
-stage and its tau_safe, and fewer SX operations than the three kernels together."""
+model, random SPD W, gains and references), with the same status codes (OK, NOT_CONVERGED or
+OFF_MODEL from the crank's antipodal guesses, SATURATED), the refusing stage's code for one
+refusal per stage and its tau_safe, and fewer SX operations than the three kernels together."""
 
 from __future__ import annotations
 
@@ -97,26 +97,30 @@ def _three_calls(module, law: str, x: dict):
 def test_fused_tick_equals_the_separate_calls(name, law, tasks, modules, states):
     """Every output of the fused tick against the same output of the stage that computes it
     (pivot_ratio: the smallest of the three), 1e-12 relative, and the same status on 16
-    states; the crank's antipodal guesses give NOT_CONVERGED in both."""
+    states; the crank's antipodal guesses stop short in both, with a degraded code, never OK."""
     task, module = tasks[name], modules[name]
     tick = module[f"tick_003_{law}"]
     rng = np.random.default_rng(3)
-    worst, statuses, short = 0.0, [], 0
+    worst, statuses, short = 0.0, [], []
     for k, state in enumerate(states[name]):
         x = _inputs(task, rng, state, law, k)
         status, ref = _three_calls(module, law, x)
         fused_status, out = status_call(tick, x)
         assert fused_status == status >= 0, (k, fused_status, status)
         statuses.append(status)
-        short += out["converged"].item() == 0
+        if out["converged"].item() == 0:
+            short.append(status)
         assert set(out) == {p.name for p in tick.outputs} and len(out) >= 15
         for key, value in out.items():
             worst = max(worst, rel_err(value, ref[key]))
     record_error(name, f"tick_003_{law} against the three calls", worst, STATES)
     assert worst < 1e-12, worst
     assert statuses.count(0) >= STATES // 4, statuses
-    if name == "ur5_crank":  # NOT_CONVERGED, or SATURATED where the far fit saturates tau
-        assert short >= 1 and 1 in statuses, (short, statuses)
+    # a fit stopping short is never OK: NOT_CONVERGED (1), or a larger code that outranks it
+    # (SATURATED 3 where the far fit saturates tau, OFF_MODEL 4 where it stays off Γ)
+    assert all(code >= 1 for code in short), (short, statuses)
+    if name == "ur5_crank":  # the antipodal guesses do stop short
+        assert short, statuses
 
 
 def _refusals(task, law: str) -> list[tuple[str, dict]]:
