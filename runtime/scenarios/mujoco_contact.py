@@ -385,14 +385,14 @@ def _operational(M: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _null_damping(J: np.ndarray, J_bar: np.ndarray, q_dot: np.ndarray,
-                  d_0: float = TAU_0) -> np.ndarray:
+                  d_0: float) -> np.ndarray:
     """(1 - J^T J_bar^T) tau_0, tau_0 = -d_0 q_dot (nv; d_0 N m s/rad)."""
     tau_0 = -d_0 * q_dot
     return tau_0 - J.T @ (J_bar.T @ tau_0)
 
 
 def _osc(M: np.ndarray, h: np.ndarray, J: np.ndarray, J_dot_q_dot: np.ndarray,
-         a: np.ndarray, f: np.ndarray, q_dot: np.ndarray, d_0: float = TAU_0) -> np.ndarray:
+         a: np.ndarray, f: np.ndarray, q_dot: np.ndarray, d_0: float) -> np.ndarray:
     """tau = J^T (Lambda (a - J_dot q_dot) + J_bar^T h + f) + (1 - J^T J_bar^T) tau_0 (nv),
     tau_0 = -d_0 q_dot."""
     Lam, J_bar = _operational(M, J)

@@ -39,7 +39,6 @@ from .mujoco_contact import (
     FORCE_KP,
     K_P,
     K_V,
-    TAU_0,
     WINDOW,
     scene_table,
 )
@@ -50,6 +49,7 @@ from .mujoco_scenes import (
     _run,
     _scene_cell,
     rod_motion,
+    start_damping,
 )
 
 CONTROLLERS = ("generated_slip", "generated_unit", "generated", "osc", "impedance")
@@ -114,6 +114,7 @@ def rod_real(module: GeneratedModule, task: Task, controller: str, mu: float = 0
         raise ValueError(f"task '{task.name}': two face-vertex contacts with "
                          "[contact] friction_metric = 'slip' expected")
     plant, desired = rod_motion(task, mu, stiff)
+    d_0 = start_damping(task, plant)  # N m s/rad
     normals = np.asarray(contact.normals, dtype=float)
     zeros2, zeros6, zeros66 = np.zeros(2), np.zeros(6), np.zeros((6, 6))
     L0o, k_t, d_f, z_max = TICKS.get(controller, TICKS["generated"])
@@ -131,7 +132,7 @@ def rod_real(module: GeneratedModule, task: Task, controller: str, mu: float = 0
             q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=L0o, alpha_d=s.alphas,
             z=z, k_p=np.full(2, FORCE_KP), k_i=np.full(2, FORCE_KI), dt=np.array([DT]),
             Phi_e=zeros66, b_e=zeros6, A=L0, B=np.linalg.inv(L0), theta_dot_prime_u=u,
-            tau_0=-TAU_0 * x.v, e_x=e, d_f=d_f, k_f=zeros2, z_max=z_max,
+            tau_0=-d_0 * x.v, e_x=e, d_f=d_f, k_f=zeros2, z_max=z_max,
             k_t=np.array([k_t]), held=np.ones(2))
         z = out["z_next"]
         return out["tau"]
@@ -139,7 +140,7 @@ def rod_real(module: GeneratedModule, task: Task, controller: str, mu: float = 0
     def probe() -> dict[str, float]:
         return {f"alpha_true_{i}": float(a) for i, a in enumerate(end_forces(plant, normals))}
 
-    run = _run(plant, task, controller, desired, generated, duration, scene, probe)
+    run = _run(plant, task, controller, desired, generated, duration, scene, d_0, probe)
     mean, worst = true_force_error(run.log)
     run.figures.update(true_force_error_mean=mean, true_force_error_max=worst)
     return run

@@ -15,7 +15,8 @@ ramps to ``F_PUSH`` over ``RAMP`` s while the tip slides ``AMP`` sin(``W`` t) al
   the T1^T command ``push_scenario`` used before it moved to S1 coordinates: S1 = T,
   T2 = N from ``contact`` (v_e = 0: the plate's motion unknown),
   u_m = T1^T (a_d + k_v (v_d - theta) + k_p e), u_f = f_d + 2 s^-1 * integral of
-  (f_d - alpha), alpha = n . (the MuJoCo wrench's force), tau_0 = -5 q_dot;
+  (f_d - alpha), alpha = n . (the MuJoCo wrench's force), tau_0 = -d_0 q_dot (``start_damping``:
+  5 N m s/rad on every scene's robot, as for the baselines);
 - ``generated_s1``: the same with u_m the S1 coordinates of the motion command less the
   last tick's part of a^r that u_m does not set (least squares, S1 u_m = a_cmd - Phi^r (T2
   u_f - f_meas), ``contact.contact_acceleration`` on the MuJoCo wrench: the plate's a2 along
@@ -118,7 +119,6 @@ from .mujoco_contact import (
     K_P,
     K_V,
     SUBSTEPS,
-    TAU_0,
     WINDOW,
     _null_damping,
     _operational,
@@ -126,6 +126,7 @@ from .mujoco_contact import (
     _pinocchio_terms,
     impedance_gains,
     locked_joints,
+    null_damping_gain,
     scene_table,
     task_urdf,
 )
@@ -251,13 +252,27 @@ Desired = Callable[[float, np.ndarray], Sample]  # (t, the frame's position) -> 
 Generated = Callable[[float, State, np.ndarray, Sample, np.ndarray], np.ndarray]
 
 
+def start_damping(task: Task, plant: MujocoPlant) -> float:
+    """The null space's joint damping d_0 (N m s/rad, tau_0 = -d_0 q_dot) of a scene's run:
+    ``mujoco_contact.null_damping_gain`` from Pinocchio's M and J at the plant's start (an
+    arm of fewer than six joints: J's first three rows, the position task of ``_baseline``);
+    TAU_0 on every scene's robot (the null space's dt TAU_0 rho within REAL_SPAN)."""
+    robot = task.robot
+    q = plant.state().q
+    data = robot.model.createData()
+    M = pin.crba(robot.model, data, q)
+    J = pin.computeFrameJacobian(robot.model, data, q, robot.frame_id,
+                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    return null_damping_gain(M, J[:6 if robot.nv >= 6 else 3])
+
+
 def _baseline(controller: str, task: Task, data: pin.Data, x: State, s: Sample, e: np.ndarray,
-              alpha: np.ndarray, zn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              alpha: np.ndarray, zn: np.ndarray, d_0: float) -> tuple[np.ndarray, np.ndarray]:
     """``mujoco_contact``'s OSC (force PI on alpha along N, motion on the complement of
     range(N)) or impedance (no stiffness on range(N), N alpha_d feed-forward) from Pinocchio
-    numerics: (tau, the OSC's force integrals). One contact: N = (n, 0). An arm of fewer than
-    six joints (002's UR5 with its wrist locked) gets the position task: the first three rows
-    of J, e, v_d, a_d and N."""
+    numerics, the null space damped by tau_0 = -d_0 q_dot (N m s/rad): (tau, the OSC's force
+    integrals). One contact: N = (n, 0). An arm of fewer than six joints (002's UR5 with its
+    wrist locked) gets the position task: the first three rows of J, e, v_d, a_d and N."""
     robot = task.robot
     M, h, J, Jdqd = _pinocchio_terms(robot.model, data, robot.frame_id, x.q, x.v)
     rows = 6 if robot.nv >= 6 else 3  # an arm of fewer than 6 joints: the position task
@@ -270,19 +285,20 @@ def _baseline(controller: str, task: Task, data: pin.Data, x: State, s: Sample, 
         a = a_d + K_V * (v_d - twist) + K_P * e
         a = a - along @ a - K_V * (along @ twist)
         force = N @ (alpha_d + FORCE_KP * (alpha_d - alpha) + FORCE_KI * zn)
-        return _osc(M, h, J, Jdqd, a, force, x.v), zn
+        return _osc(M, h, J, Jdqd, a, force, x.v, d_0), zn
     Lam, J_bar = _operational(M, J)
     K, D = impedance_gains(Lam) if rows == 6 else (IMPEDANCE_K[:rows], IMPEDANCE_D[:rows])
     F = K * (e - along @ e) + D * (v_d - twist) + N @ alpha_d
-    return J.T @ F + h + _null_damping(J, J_bar, x.v), zn
+    return J.T @ F + h + _null_damping(J, J_bar, x.v, d_0), zn
 
 
 def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
-         generated: Generated, duration: float, scene: str,
+         generated: Generated, duration: float, scene: str, d_0: float,
          probe: Callable[[], dict[str, float]] = dict,
          wrench: Callable[[], tuple[np.ndarray, int]] | None = None) -> SceneRun:
     """``controller`` on ``plant`` for ``duration`` s: ``generated`` for the generated ones,
-    ``_baseline`` otherwise; ``probe`` adds scene quantities to the log, ``wrench`` replaces
+    ``_baseline`` otherwise, with the null-space damping ``d_0`` (N m s/rad,
+    ``start_damping``); ``probe`` adds scene quantities to the log, ``wrench`` replaces
     ``plant.wrench`` (a scene whose tool is held by an equality constraint, not a contact).
     A run stops on a non-finite torque or 10 cm off the desired position."""
     data = task.robot.model.createData()
@@ -304,7 +320,7 @@ def _run(plant: MujocoPlant, task: Task, controller: str, desired: Desired,
             except StatusError as err:
                 tau, refusals = err.kept["tau_safe"], refusals + 1
         else:
-            tau, zn = _baseline(controller, task, data, x, s, e, alpha, zn)
+            tau, zn = _baseline(controller, task, data, x, s, e, alpha, zn, d_0)
         U, sv, _ = np.linalg.svd(N[:3], full_matrices=False)
         linear = U[:, sv > 1e-9 * max(sv.max(), 1e-300)]  # the span of N's force parts
         e_t = e[:3] - linear @ (linear.T @ e[:3])
@@ -341,6 +357,7 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
                         q0, dt=DT, substeps=SUBSTEPS, scene=plate_scene(n, mu, stiff))
     slide_adr = int(plant.mj.joint("hybridgen_plate_slide").qposadr[0])
+    d_0 = start_damping(task, plant)  # N m s/rad
     R0, p0 = plant.placement()
     slide = np.cross(n, [0.0, 1.0, 0.0])
     slide /= np.linalg.norm(slide)
@@ -379,11 +396,11 @@ def push(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
                 feedforward = plate_acceleration(*last[-1], sensed)
             u_m = np.linalg.lstsq(S1, a_cmd - feedforward, rcond=None)[0]
         out = module["unknown_env_control"](q=x.q, q_dot=x.v, S1=S1, T2=T2, u_m=u_m, u_f=u_f,
-                                            tau_0=-TAU_0 * x.v)
+                                            tau_0=-d_0 * x.v)
         last[:] = [(out, u_f)]
         return out["tau"]
 
-    return _run(plant, task, controller, desired, generated, duration, scene,
+    return _run(plant, task, controller, desired, generated, duration, scene, d_0,
                 lambda: {"plate": float(plant.data.qpos[slide_adr])})
 
 
@@ -442,7 +459,7 @@ def parallel_plane(task: Task, controller: str, reference: str = "circle", mu: f
                 "normal": float(n @ (plant.placement()[1] - plane.x0))}
 
     out = _run(plant, task, "generated" if law else controller, desired, generated,
-               duration, scene, probe)
+               duration, scene, start_damping(task, plant), probe)
     if law is not None:
         out.figures["refusals"] = float(law.refused)
     out.figures.update(parallel_figures(out.log, n @ (ref(0.0)[0] - plane.x0)))
@@ -573,6 +590,7 @@ def crank(module: GeneratedModule, task: Task, controller: str, duration: float 
     robot = task.robot
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
                         reference_q(task), dt=DT, substeps=SUBSTEPS, scene=crank_scene(task))
+    d_0 = start_damping(task, plant)  # N m s/rad
     weld = int(plant.mj.equality("hybridgen_grip").id)
     theta_dof = int(plant.mj.joint("hybridgen_crank_theta").dofadr[0])
     psi_dof = int(plant.mj.joint("hybridgen_handle_psi").dofadr[0])
@@ -608,7 +626,7 @@ def crank(module: GeneratedModule, task: Task, controller: str, duration: float 
             q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=f_meas, W=np.eye(6), **params,
             s_D_des=np.array([th]), s_dot_D_des=np.array([th_dot]),
             s_ddot_D_des=np.array([th_ddot]), s_K_des=np.zeros(1), s_dot_K_des=np.zeros(1),
-            s_ddot_K_des=np.zeros(1), lambda_R_des=np.zeros(4), **gains, tau_0=-TAU_0 * x.v)
+            s_ddot_K_des=np.zeros(1), lambda_R_des=np.zeros(4), **gains, tau_0=-d_0 * x.v)
         s_prev = out["s"]
         last.update(out)
         return out["tau"]
@@ -628,7 +646,7 @@ def crank(module: GeneratedModule, task: Task, controller: str, duration: float 
                 "lambda_A_law": float(last["lambda_A"][0]) if last else float("nan")}
 
     out = _run(plant, task, "generated" if controller == "motion_control" else controller,
-               desired, generated, duration, scene, probe, wrench)
+               desired, generated, duration, scene, d_0, probe, wrench)
     out.figures.update(crank_figures(out.log))
     out.figures.update(crank_model_check(module, task, out.log))
     return out
@@ -739,6 +757,7 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
     plant = MujocoPlant(task_urdf(task), robot.model, robot.frame, locked_joints(task), None,
                         reference_q(task), dt=DT, substeps=SUBSTEPS,
                         scene=spring_plate_scene(task, mu, stiff))
+    d_0 = start_damping(task, plant)  # N m s/rad
     w_adr = int(plant.mj.joint("hybridgen_plate_slide").qposadr[0])
     params = {"env_params": np.asarray(spec.defaults, dtype=float)}
     R0, p0 = plant.placement()
@@ -774,7 +793,7 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
             q=x.q, q_dot=x.v, s_guess=s_prev, A=np.ones(6), F_m=f_meas, W=np.eye(6), **params,
             s_K_des=s_K, s_dot_K_des=s_K_dot, s_ddot_K_des=s_K_ddot,
             lambda_A_des=np.array([s.f_d + k_i * z]), lambda_R_des=np.zeros(2), **gains,
-            tau_0=-TAU_0 * x.v)
+            tau_0=-d_0 * x.v)
         if k_i:  # every tick, those without contact too (momentum balance: docs/mujoco.md)
             z = float(np.clip(z + DT * (s.f_d - float(np.asarray(out["lambda"])[0])),
                               -SPRING_PLATE_PRESS / k_i, SPRING_PLATE_PRESS / k_i))
@@ -791,7 +810,7 @@ def spring_plate(module: GeneratedModule, task: Task, controller: str, mu: float
 
     name = {"force_control": "generated", "force_control_pi": "generated_pi"}.get(controller,
                                                                                   controller)
-    out = _run(plant, task, name, desired, generated, duration, scene, probe)
+    out = _run(plant, task, name, desired, generated, duration, scene, d_0, probe)
     out.figures.update(spring_plate_figures(task, out.log))
     return out
 
@@ -947,7 +966,7 @@ def figure8(module: GeneratedModule, task: Task, controller: str, mu: float = 0.
 
     return _run(plant, task, controller, desired,
                 _cole(module, u_of, lambda f_d, x, measured: np.array([f_d])),
-                duration, scene)
+                duration, scene, start_damping(task, plant))
 
 
 def sphere_scene(centre: np.ndarray, radius: float, mu: float, stiff: bool) -> Scene:
@@ -1031,7 +1050,7 @@ def sphere(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0
         return np.concatenate([tie, [f_d]])
 
     return _run(plant, task, controller, desired, _cole(module, u_of, lambda_d), duration,
-                scene)
+                scene, start_damping(task, plant))
 
 
 def rod_scene(task: Task, mu: float, stiff: bool) -> Scene:
@@ -1128,6 +1147,7 @@ def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         raise ValueError(f"task '{task.name}': the rod needs two face-vertex contacts "
                          "([contact] vertices) and [robot.payload]")
     plant, desired = rod_motion(task, mu, stiff)
+    d_0 = start_damping(task, plant)  # N m s/rad
     zeros6, zeros66 = np.zeros(6), np.zeros((6, 6))
     z = np.zeros(2)
     tick = module["tick_000_pd_lambda"]
@@ -1139,11 +1159,11 @@ def rod(module: GeneratedModule, task: Task, controller: str, mu: float = 0.0,
         nonlocal z
         out = tick(q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, alpha_d=s.alphas, z=z,
                    Phi_e=zeros66, b_e=zeros6, p_d=s.p_d, R_d=s.R_d, v_d=s.v_d, a_d=s.a_d,
-                   tau_0=-TAU_0 * x.v, **loop)
+                   tau_0=-d_0 * x.v, **loop)
         z = out["z_next"]
         return out["tau"]
 
-    return _run(plant, task, controller, desired, generated, duration, scene)
+    return _run(plant, task, controller, desired, generated, duration, scene, d_0)
 
 
 def scene_figures(log: Log, refusals: int, duration: float) -> dict[str, float]:
