@@ -362,13 +362,15 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
     module = load(ROOT / "generated" / "panda_rod")
     ticks = []
     run = ms._run
+    damping = []
 
-    def recording(plant, task, controller, desired, generated, duration, scene, **kw):
+    def recording(plant, task, controller, desired, generated, duration, scene, d_0, **kw):
         def tick(t, x, f_meas, s, e):
             tau = generated(t, x, f_meas, s, e)
             ticks.append((x, f_meas, s, e, tau))
             return tau
-        return run(plant, task, controller, desired, tick, duration, scene, **kw)
+        damping.append(d_0)
+        return run(plant, task, controller, desired, tick, duration, scene, d_0, **kw)
 
     monkeypatch.setattr(ms, "_run", recording)
     assert ms.rod(module, task, "generated", 0.3, False, 0.8).figures["refusals"] == 0
@@ -389,11 +391,12 @@ def test_rod_tick_is_the_four_calls_on_the_current_pose(monkeypatch):
         ref = module["decoupled_control"](
             q=x.q, q_dot=x.v, **geometry, Phi_e=zeros66, b_e=zeros6, A=L0,
             B=np.linalg.inv(L0), theta_dot_prime_u=u, f_c_u=fl["f_c_u"],
-            tau_0=-mc.TAU_0 * x.v)["tau"]
+            tau_0=-damping[0] * x.v)["tau"]
         worst = max(worst, rel_err(tau, ref))
         lag = max(lag, float(np.abs(e_mujoco - e).max()))
         z = fl["z_next"]
     assert len(ticks) == 800
+    assert damping == [mc.TAU_0]  # null_damping_gain at the rod's start: the Panda's figure
     assert worst < 1e-12, worst
     assert lag < 1e-12, lag
 
