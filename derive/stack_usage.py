@@ -88,9 +88,28 @@ def _measure(cc: str, code: str, c_file: Path, include_dir: Path,
                                "-o", str(obj)],
                               capture_output=True, text=True, check=False, cwd=tmp)
         if proc.returncode != 0:
-            raise BuildError(f"stack-usage build of {c_file} failed:\n{proc.stderr}")
+            kept = _keep_failed(c_file, include_dir)
+            stderr = proc.stderr
+            for source in (c_file, *include_dir.glob("*.h")):
+                stderr = stderr.replace(str(source.resolve()), str(kept / source.name))
+            raise BuildError(f"stack-usage build of {c_file.name} failed (the sources are kept "
+                             f"in {kept}):\n{cc} {' '.join(FLAGS)} {kept / c_file.name}\n"
+                             f"{stderr}")
         return bound((Path(tmp) / "task.su").read_text(), code, entry_points,
                      str(c_file))
+
+
+def _keep_failed(c_file: Path, include_dir: Path) -> Path:
+    """A copy of ``c_file`` and the headers beside it in the build cache (``failed/<sha256>``):
+    codegen writes them into a temporary folder that it removes when the build fails, so the
+    error must name files the user can still open."""
+    code = c_file.read_bytes()
+    kept = cache_dir() / "failed" / hashlib.sha256(code).hexdigest()[:32]
+    kept.mkdir(parents=True, exist_ok=True)
+    for header in sorted(include_dir.glob("*.h")):
+        (kept / header.name).write_bytes(header.read_bytes())
+    (kept / c_file.name).write_bytes(code)
+    return kept
 
 
 def bound(su_text: str, code: str, entry_points: dict[str, str], where: str = "the C file"

@@ -420,3 +420,40 @@ def test_a_concurrent_build_that_wins_the_rename_is_kept(tmp_path, cache):
     (other / "libanswer.so").write_bytes(b"would be a second build")
     build._install(other, lib.parent, "libanswer.so")
     assert lib.stat().st_ino == winner and ctypes.CDLL(str(lib)).answer() == 42
+
+
+def _paths_in(message: str) -> list[Path]:
+    return [Path(word.rstrip(":,")) for word in message.split() if word.startswith("/")]
+
+
+def test_a_compile_failure_names_files_that_still_exist(tmp_path, cache):
+    """The build compiles copies in a folder it removes: the message names the caller's
+    source, with the compiler's line, not the removed copy (it named `.src-*/broken.c`)."""
+    src = tmp_path / "broken.c"
+    src.write_text("int broken(void) { return undeclared; }\n")
+    with pytest.raises(build.BuildError) as err:
+        compile_cached([src], build.CFLAGS, "libbroken.so")
+    message = str(err.value)
+    assert f"{src}:1:" in message  # the compiler's diagnostic, on the caller's file
+    assert ".src-" not in message
+
+
+def test_a_failed_stack_usage_build_keeps_the_sources(tmp_path, cache):
+    """codegen measures the stack in its temporary task folder and removes the folder on a
+    failure: the message names a kept copy of the C and its headers, which compiles to the
+    same error (it named the removed folder's file)."""
+    from hybridgen.derive import stack_usage
+
+    folder = tmp_path / ".double_pendulum.tmp-1"
+    folder.mkdir()
+    (folder / "task.h").write_text("#define UNDECLARED undeclared\n")
+    (folder / "task.c").write_text('#include "task.h"\nint f(void) { return UNDECLARED; }\n')
+    with pytest.raises(build.BuildError) as err:
+        stack_usage.measure(folder / "task.c", folder, {"f": "f"})
+    shutil.rmtree(folder)
+    message = str(err.value)
+    assert str(folder) not in message
+    kept = [p for p in _paths_in(message) if p.name == "task.c"]
+    assert kept and all(p.is_file() for p in kept), message
+    assert (kept[0].parent / "task.h").read_text() == "#define UNDECLARED undeclared\n"
+    assert f"{kept[0]}:2:" in message

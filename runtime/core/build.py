@@ -160,9 +160,13 @@ def compile_cached(sources: list[Path], flags: tuple[str, ...], name: str,
             cmd = [cc, *flags, *(str(Path(src) / f.name) for f in sources), "-o", str(library),
                    "-lm"]
             proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
-            if proc.returncode != 0:
+            if proc.returncode != 0:  # name the caller's files: the copies are removed
+                shown, stderr = " ".join(cmd), proc.stderr
+                for f in files:
+                    copy = str(Path(src) / f.name)
+                    shown, stderr = shown.replace(copy, str(f)), stderr.replace(copy, str(f))
                 raise BuildError(f"compiling {', '.join(str(f) for f in sources)} failed:\n"
-                                 f"{' '.join(cmd)}\n{proc.stderr}")
+                                 f"{shown}\n{stderr}")
         with open(library, "rb+") as lib_file:
             os.fsync(lib_file.fileno())
         (new / f"{name}.sha256").write_text(_digest_line(library.read_bytes(), name))
