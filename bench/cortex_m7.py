@@ -52,6 +52,7 @@ HARNESS = ROOT / "examples" / "cortex_m7"
 TOOLS = ("arm-none-eabi-gcc", "qemu-system-arm", "make")
 TOLERANCE = 1e-12
 WARM_CALLS = 3  # calls that warm-start a tick's own solve (warm_start)
+GUESS_SPREAD = 0.05  # s_guess - s of a record on the environment (on_environment), units of s
 WRONG_TORQUE = 1e-3  # float build: an OK tau further than this (relative) from double's is wrong
 WELL_CONDITIONED = 1e-3  # pivot ratio of the records the table's first error column covers
 GROWTH = 2e-14  # |m7 - host| <= GROWTH / pivot_ratio where that exceeds TOLERANCE (measured
@@ -115,21 +116,56 @@ def draw(task: str, tick: str, count: int, seed: int
     bench = _bench_run()
     folder = ROOT / "generated" / task
     manifest = json.loads((folder / "manifest.json").read_text())
-    model = bench.load_task(ROOT / "tasks" / manifest["task"]["file"]).robot.model
+    spec = bench.load_task(ROOT / "tasks" / manifest["task"]["file"])
+    model = spec.robot.model
     fn = load(folder)[tick]
     pin.seed(seed)  # pin.randomConfiguration draws from Pinocchio's own generator
-    pool, failed = bench.input_pool(fn, model, np.random.default_rng(seed), count)
+    rng = np.random.default_rng(seed)
+    pool, failed = bench.input_pool(fn, model, rng, count)
     if failed >= len(pool) * 20:
         raise RuntimeError(f"{task}.{fn.name}: no valid input drawn in {failed} draws")
+    if spec.environment is not None and any(p.name == "s_guess" for p in fn.inputs):
+        pool = [on_environment(fn, spec, values, rng) for values in pool]
     return fn, [warm_start(fn, values) for values in pool[:count]]
+
+
+def on_environment(fn: GeneratedFunction, task: Any, values: dict[str, Any],
+                   rng: np.random.Generator, tries: int = 20) -> dict[str, Any]:
+    """``values`` with q on the task's environment, the frame at Γ(s) (003 (1)), for s drawn
+    uniformly on the environment's ``domain`` (Newton from the task's q_reference, else the
+    drawn q), and s_guess = s + N(0, GUESS_SPREAD) (the loop's
+    previous tick): a uniform q leaves the frame off Γ (ur5_crank: 245 of 256 records off the
+    crank's circle, the fit NOT_CONVERGED). The first draw that ``fn`` does not refuse; the
+    drawn values where none of ``tries`` is accepted."""
+    from hybridgen.runtime.scenarios.environments import SpecEnvironment, robot_on_environment
+    from hybridgen.runtime.simulation.dynamic_environment import CoupledPlant
+
+    spec, params = task.environment, values.get("env_params")
+    env = SpecEnvironment(spec, None if params is None or not spec.params else params)
+    plant = CoupledPlant(task.robot.model, env, task.robot.frame)
+    low, high = np.array(spec.domain).T
+    start = np.array(values["q"] if task.q_reference is None else task.q_reference, float)
+    for _ in range(tries):
+        s = rng.uniform(low, high)
+        try:
+            q = robot_on_environment(plant, s, start)
+        except ValueError:
+            continue
+        drawn = {**values, "q": q, "s_guess": s + rng.normal(0.0, GUESS_SPREAD, s.shape)}
+        try:
+            fn(**drawn)
+        except (StatusError, InputError):
+            continue
+        return drawn
+    return values
 
 
 def warm_start(fn: GeneratedFunction, values: dict[str, Any]) -> dict[str, Any]:
     """``values`` with each input ``<x>_guess`` that seeds the tick's own solve of its output
     ``<x>`` (003's s_guess: "e.g. the previous tick's s") set as the loop sets it: WARM_CALLS
-    calls from the drawn guess, each fed the last one's x. A random guess leaves the
-    fixed-iteration Gauss-Newton fit NOT_CONVERGED (255 of ur5_crank's 256 records), whose
-    outputs are an unfinished iteration's, not the tick's."""
+    calls from the drawn guess, each fed the last one's x. A random guess left the
+    fixed-iteration Gauss-Newton fit NOT_CONVERGED (255 of ur5_crank's 256 uniform-q records),
+    whose outputs are an unfinished iteration's, not the tick's."""
     outputs = {p.name for p in fn.outputs}
     guesses = [p.name for p in fn.inputs
                if p.name.endswith("_guess") and p.name.removesuffix("_guess") in outputs]
@@ -405,9 +441,11 @@ def markdown(results: list[dict[str, Any]], records: int, seed: int) -> str:
         "libm) into a bare-metal image for QEMU's `mps2-an500` (vector table, FPU enabled "
         "through CPACR, .data/.bss set up, semihosting for the output: each output's bits in "
         f"hex) and run on {records} input records drawn as the bench draws them (bench/run.py, "
-        f"seed {seed}; a tick whose own Gauss-Newton fit takes a guess, 003's s_guess, gets "
-        f"the fit of {WARM_CALLS} calls before, as in the loop: bench/cortex_m7.py's "
-        "warm_start); the same records go through the host's build of the same C "
+        f"seed {seed}; a tick whose own Gauss-Newton fit takes a guess, 003's s_guess, has q "
+        "on its environment, the frame at Γ(s) for s uniform on the task's domain, and "
+        f"s_guess within {GUESS_SPREAD:g} of s, then the fit of {WARM_CALLS} calls before, "
+        "as in the loop: bench/cortex_m7.py's on_environment and warm_start); the same "
+        "records go through the host's build of the same C "
         "(x86-64, gcc -O2, glibc). The ticks are read from the manifests (`fused_ticks`: a "
         "function with tau and tau_safe that needs no other call of the same tick first, and "
         "that no other function extends with more outputs from the same inputs), so every "
@@ -429,9 +467,8 @@ def markdown(results: list[dict[str, Any]], records: int, seed: int) -> str:
         "(a constant if the growth is the conditioning's). The test asserts "
         f"error ≤ max({TOLERANCE:g}, {GROWTH:g} / pivot_ratio) on every record, and the same "
         "statuses, but on the records whose Gauss-Newton fit did not converge (the "
-        "`converged` output 0; 003's crank, whose drawn q mostly leaves the hand off the "
-        "crank's circle even after the warm start: the outputs of an unfinished iteration "
-        "move with the last bits of each step; counted in the first column).", "",
+        "`converged` output 0: the outputs of an unfinished iteration move with the last "
+        "bits of each step; counted in the first column).", "",
         f"| task · tick | records (pivot ≥ {WELL_CONDITIONED:g}) | max error, pivot ≥ "
         f"{WELL_CONDITIONED:g} | max error, all | max error × pivot | bit-identical values | "
         "within |",

@@ -73,6 +73,26 @@ def test_fused_ticks_come_from_the_manifests():
         *new["inputs"], {"name": "N"}])}) == m7.fused_ticks(functions)  # N: contact's
 
 
+@pytest.mark.parametrize("tick", ["tick_003_force", "tick_003_motion"])
+def test_crank_records_lie_on_the_crank(tick):
+    """The crank's records put the hand on the crank's circle at the handle's yaw (003 (1):
+    the task's constraint), so that its fit converges and the M7 check compares settled
+    outputs: with uniform q 245 of 256 records (tick_003_force) were not converged, 8 of 8
+    here."""
+    fn, pool = m7.draw("ur5_crank", tick, RECORDS, 5)
+    task = m7._bench_run().load_task(ROOT / "tasks" / "ur5_crank.toml")
+    model, frame = task.robot.model, task.robot.model.getFrameId(task.robot.frame)
+    data = model.createData()
+    for values in pool:
+        out = fn(**values)
+        assert out["converged"][0] == 1 and out["residual"][0] < 1e-9
+        m7.pin.framesForwardKinematics(model, data, values["q"])
+        hand = data.oMf[frame].translation
+        rho, cx, cy, cz = 0.12, 0.491033, 0.109216, 0.274708  # tasks/ur5_crank.toml
+        assert abs(m7.np.hypot(hand[0] - cx, hand[1] - cy) - rho) < 1e-9 and abs(
+            hand[2] - cz) < 1e-9
+
+
 @pytest.fixture(scope="module")
 def results(tmp_path_factory) -> dict[tuple[str, str], dict[str, Any]]:
     results = m7.check_ticks(SLICE, RECORDS, tmp_path_factory.mktemp("cortex_m7"), 5,
