@@ -197,7 +197,10 @@ class CodegenContext:
                 c_text.void_unused_parameters(casadi_c, entry_points))),
             {"FLOOR": (PIVOT_FLOOR, PIVOT_FLOOR_SINGLE),
              "ORTHOGONALITY_TOLERANCE": (contract.ORTHOGONALITY_TOLERANCE,
-                                         contract.ORTHOGONALITY_TOLERANCE_SINGLE)})
+                                         contract.ORTHOGONALITY_TOLERANCE_SINGLE),
+             **({"STEP_TOLERANCE": (step["double"], step["single"])} if (
+                 step := self.manifest_header.get("environment", {}).get(
+                     "gauss_newton_step_tolerance")) else {})})
         context = self._context()
         c_code = self._comment_banner() + casadi_c + "\n" + self._render("task_typed.c.j2",
                                                                           context)
@@ -361,7 +364,8 @@ class CodegenContext:
             "contact_rank": self.manifest_header.get("contact", {}).get("rank"),
             "stack": {"compiler": stack.compiler if stack else "no compiler (not measured)",
                       "chain": "_eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> "
-                               "checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper"},
+                               "checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper",
+                      "libm_margin": stack_usage.LIBM_STACK_MARGIN},
         }
 
     # --- manifest ---------------------------------------------------------------------------
@@ -417,7 +421,11 @@ class CodegenContext:
                             "method": "the _eval frame plus the larger of two sums of "
                                       "-fstack-usage frames: <task>_<fn> -> casadi_f<k> -> "
                                       "largest helper, and every typed helper + _refuse -> "
-                                      "<task>_<fn>_safe -> casadi_f<m> -> largest helper"},
+                                      "<task>_<fn>_safe -> casadi_f<m> -> largest helper",
+                            "covers": "the generated code's frames (stack_bytes per "
+                                      "function); not libm's (sin, cos, atan2, sqrt, exp): "
+                                      "add libm_margin_bytes",
+                            "libm_margin_bytes": stack_usage.LIBM_STACK_MARGIN},
             "functions": functions,
         }
 
@@ -581,7 +589,19 @@ def generate(task: Task, out_dir: str | Path) -> Path:
     if task.surface is not None:
         header["surface"] = describe(task.surface)
     if task.environment is not None:
-        header["environment"] = environment_table.describe(task.environment)
+        from .schemes.dynamic_environment import (
+            GAUSS_NEWTON_TOLERANCE,
+            STEP_ROUNDINGS,
+            step_tolerance_single,
+        )
+
+        header["environment"] = {
+            **environment_table.describe(task.environment),
+            "gauss_newton_step_tolerance": {
+                "double": GAUSS_NEWTON_TOLERANCE,
+                "single": step_tolerance_single(task.environment),
+                "rule": f"single: {STEP_ROUNDINGS} FLT_EPSILON max over the domain of (|s| + "
+                        "|Gamma(s)| / sigma_min(Gamma_s)), the float fit's rounding floor"}}
     if task.grasp is not None:
         g = task.grasp
         header["grasp"] = {

@@ -6,7 +6,8 @@ kernel ``casadi_f<k>`` -> the largest static helper, or (the checks and a refusa
 ``_eval`` -> the typed helpers (input checks, ``_refuse``) -> the safe kernel
 ``<task>_<fn>_safe`` -> its ``casadi_f<m>`` -> the largest static helper. The bound reported is
 the ``_eval`` frame plus the larger of the two chains, each the sum of its frames as the
-compiler (gcc or clang, -O2) states them in its .su file (the typed helpers all summed);
+compiler (gcc or clang, -O2) states them in its .su file (the typed helpers all summed): the
+generated code's frames only; libm's are LIBM_STACK_MARGIN more;
 frames of functions it inlined are already part of their callers'. The .su file names a
 function by its symbol: a kernel ``casadi_f<k>`` is ``<task>__f<k>`` (CASADI_PREFIX), and a
 clone the compiler made (``.constprop``, ``.isra``, ``.part``) counts with its largest frame.
@@ -35,6 +36,13 @@ TYPED_HELPERS = ("_finite", "_scan", "_scan1", "_flush", "_unit_pairs", "_positi
                  "_in_range", "_symmetric", "_spd", "_psd", "_q_valid")
 """Suffixes of the typed interface's static helpers shared by a task's functions (called from
 an ``_eval``, or from one another: their frames are summed, an upper bound on any chain)."""
+LIBM_STACK_MARGIN = 192
+"""Bytes to add to a bound for libm's frames, which the .su file of the generated code does not
+hold: the deepest call of the functions the generated code calls (sin, cos, atan2, sqrt, exp,
+fabs and their float forms), measured by bench/libm_stack.c, is 168 B on glibc 2.36 x86-64
+(cos; sin 152, atan2 88) and 92 B on newlib for the Cortex-M7 (the measured stack less the
+target's bound, docs/performance.md); rounded up to a multiple of 64. Each libm call is a leaf
+of a kernel frame, so bound + margin covers a call."""
 OWN_HELPERS = ("zero", "clip_safe", "refuse")
 """The per-function helpers ``<task>_<fn>_<name>`` (the refusal path calls the safe kernel)."""
 

@@ -67,6 +67,17 @@ def assert_carries_the_contract(folder: Path) -> None:
                      for spec in manifest["functions"].values())
     assert source.count("=HYBRIDGEN_ORTHOGONALITY_TOLERANCE;") >= conditions
     assert f"={contract.ORTHOGONALITY_TOLERANCE:.16e};" not in source
+    # 003's Gauss-Newton step tolerance: the float build's from the task's scale
+    # (dynamic_environment.step_tolerance_single), every fit's literal the macro.
+    fits = sum(any(p["name"] == "converged" for p in spec["outputs"]) and "s_guess" in {
+        p["name"] for p in spec["inputs"]} for spec in manifest["functions"].values())
+    if fits:
+        step = manifest["environment"]["gauss_newton_step_tolerance"]
+        assert f"#define HYBRIDGEN_STEP_TOLERANCE {step['single']!r}\n" in source
+        assert f"#define HYBRIDGEN_STEP_TOLERANCE {step['double']!r}\n" in source
+        assert source.count("=HYBRIDGEN_STEP_TOLERANCE;") == fits
+        assert f"={step['double']:.16e};" not in source
+        assert 1e3 * step["double"] < step["single"] < 1e-3
     if "_spd(const" in source:
         assert f"!(d >= {contract.PIVOT_THRESHOLD!r} * (a[j + n * j] + shift))" in source
     for spec in manifest["functions"].values():

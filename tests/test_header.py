@@ -232,6 +232,41 @@ def test_probe_header_compiles_alone_and_documents_its_checks(probe_folder, lang
     assert "positive: degraded" in text and "or where none is negative the largest" in text
 
 
+MATH_H = {f"{name}{suffix}" for name in (
+    "sin", "cos", "tan", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh", "asinh",
+    "acosh", "atanh", "exp", "expm1", "log", "log10", "log1p", "pow", "sqrt", "cbrt", "hypot",
+    "fabs", "floor", "ceil", "fmod", "erf", "copysign", "fmin", "fmax", "round", "trunc")
+    for suffix in ("", "f")}
+"""C99 <math.h> functions a kernel might call (double and float forms)."""
+
+
+def test_stack_bound_says_what_it_covers_and_the_libm_margin_holds(tmp_path):
+    """stack_bytes counts the generated code's frames only (the .su file has no libm frame):
+    the manifest and the header say so and give the margin to add, and the margin covers the
+    deepest call of every libm function the generated code makes on this host's libm
+    (bench/libm_stack.c: glibc 2.36 x86-64 168 B, cos; the Cortex-M7's newlib 92 B,
+    tests/test_cortex_m7.py). Before, the M7's measured stack exceeded stack_bytes by up to
+    64 B with no word saying why."""
+    folder = ROOT / "generated" / "panda_rod"
+    usage = manifest(folder)["stack_usage"]
+    margin = usage["libm_margin_bytes"]
+    assert "not libm's" in usage["covers"] and margin > 0
+    assert f"add\n * {margin} bytes for libm's" in (folder / "panda_rod.h").read_text()
+    code = "\n".join(line for c in sorted((ROOT / "generated").glob("*/*.c"))
+                     for line in c.read_text().splitlines() if not line.startswith("#"))
+    measured = {}
+    subprocess.run([compiler(), "-std=c99", "-O2", str(ROOT / "bench" / "libm_stack.c"),
+                    "-o", str(tmp_path / "libm_stack"), "-lm", "-lpthread", "-Wl,-z,now"],
+                   check=True)
+    for line in subprocess.run([str(tmp_path / "libm_stack")], capture_output=True, text=True,
+                               check=True).stdout.splitlines():
+        name, depth = line.split()
+        measured[name] = int(depth)
+    called = set(re.findall(r"\b([a-z]+[0-9]?f?)\(", code)) & MATH_H
+    assert called <= set(measured), called - set(measured)  # every call is measured
+    assert 0 < max(measured.values()) <= margin, measured
+
+
 def test_stack_bound_covers_the_refusal_path(tmp_path):
     """A torque-producing function's bound covers the refusal chain too: _eval, every typed
     helper, _refuse, the safe kernel <task>_<fn>_safe and its casadi_f<m> (compiled here)."""

@@ -28,11 +28,14 @@ not declared: C has no zero-length arrays.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import casadi as cs
+import numpy as np
+import sympy as sp
 
 from ..environment import POSE_SIZE, EnvironmentSpec
 from ..errors import TaskError
@@ -59,6 +62,35 @@ if TYPE_CHECKING:
 GAUSS_NEWTON_ITERATIONS = 10
 GAUSS_NEWTON_TOLERANCE = 1e-10
 """Largest |Δs| entry (m or rad) of the last Gauss–Newton step for ``converged`` = 1."""
+FLOAT_EPSILON = 2.0 ** -23
+"""FLT_EPSILON: the spacing of floats at 1."""
+STEP_ROUNDINGS = 16
+"""Roundings of float's epsilon allowed in the last step (``step_tolerance_single``)."""
+DOMAIN_SAMPLES = 9
+"""Points per coordinate of the domain grid on which the fit's scale is taken."""
+
+
+def step_tolerance_single(spec: EnvironmentSpec) -> float:
+    """GAUSS_NEWTON_TOLERANCE of the float build (-DHYBRIDGEN_SINGLE_PRECISION; m or rad, as s):
+    STEP_ROUNDINGS · FLT_EPSILON · max over the domain grid of (|s|_inf + |Γ(s)|_inf /
+    σ_min(Γ_s(s))). A converged float fit still steps by the rounding of its iterate (|s| ·
+    eps) and of δ = p_m − Γ(s) (|Γ| · eps) mapped through the least-squares solve (1 / σ_min
+    of the pose Jacobian Γ_s, A = I), which float's 1.2e-7 puts far above 1e-10: every float
+    003 fit returned NOT_CONVERGED. ur5_crank: |s| ≤ 7 rad, |Γ| ≤ 2.6, σ_min = ρ = 0.12 m."""
+    fixed = dict(zip(spec.params, spec.defaults, strict=True))
+    Gamma = spec.Gamma.subs(fixed)
+    pose = sp.lambdify([spec.s], Gamma, "numpy")
+    jacobian = sp.lambdify([spec.s], Gamma.jacobian(sp.Matrix(spec.s)), "numpy")
+    axes = [np.linspace(low, high, DOMAIN_SAMPLES) for low, high in spec.domain]
+    scale = 0.0
+    for point in itertools.product(*axes):
+        s = np.array(point, dtype=float)
+        sigma = np.linalg.svd(np.asarray(jacobian(s), dtype=float), compute_uv=False)[-1]
+        size = np.max(np.abs(np.asarray(pose(s), dtype=float)))
+        scale = max(scale, float(np.max(np.abs(s)) + size / sigma))
+    return float(f"{STEP_ROUNDINGS * FLOAT_EPSILON * scale:.2g}")
+
+
 POSE_ANGLES = (False,) * 3 + (True,) * 3
 """The angle rows of a pose [position; roll-pitch-yaw]. The Gauss-Newton fit of (18)-(19)
 wraps them in each step's δ = p_m - Γ(s), and its pivot_ratio is 0 where one is within
@@ -547,7 +579,8 @@ def coordinates_outputs(sig: Signature, ct: CoordinatesTerms) -> None:
                     "(angles wrapped)"))
     sig.output("iterations", ct.iterations,
                Port("1", "", "(19), 003", f"Gauss-Newton steps larger than "
-                    f"{GAUSS_NEWTON_TOLERANCE!r} (of {GAUSS_NEWTON_ITERATIONS})"))
+                    f"{GAUSS_NEWTON_TOLERANCE!r} (of {GAUSS_NEWTON_ITERATIONS}; the float "
+                    "build's: the manifest's environment.gauss_newton_step_tolerance)"))
     sig.output("converged", ct.converged,
                Port("1", "", "(19), 003", "1 if the last step is within the tolerance, else "
                     "0 (status NOT_CONVERGED)", checks=("converged",)))

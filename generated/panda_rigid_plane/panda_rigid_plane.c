@@ -58,9 +58,11 @@ extern "C" {
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
+#define HYBRIDGEN_STEP_TOLERANCE 8.9e-06
 #else
 #define HYBRIDGEN_FLOOR 1e-300
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
+#define HYBRIDGEN_STEP_TOLERANCE 1e-10
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -6882,7 +6884,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a56);
   a24=sqrt(a24);
   if (hg_res3) hg_res3[0]=a24;
-  a24=1.0000000000000000e-10;
+  a24=HYBRIDGEN_STEP_TOLERANCE;
   a56=0.;
   a31=casadi_fabs(a31);
   a31=casadi_fmax(a56,a31);
@@ -14893,7 +14895,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022+a284);
   a022=sqrt(a022);
   if (hg_res9) hg_res9[0]=a022;
-  a022=1.0000000000000000e-10;
+  a022=HYBRIDGEN_STEP_TOLERANCE;
   a284=0.;
   a259=casadi_fabs(a259);
   a259=casadi_fmax(a284,a259);

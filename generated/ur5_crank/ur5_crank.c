@@ -58,9 +58,11 @@ extern "C" {
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
+#define HYBRIDGEN_STEP_TOLERANCE 5.4e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
+#define HYBRIDGEN_STEP_TOLERANCE 1e-10
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -5833,7 +5835,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a44=(a44+a04);
   a44=sqrt(a44);
   if (hg_res3) hg_res3[0]=a44;
-  a44=1.0000000000000000e-10;
+  a44=HYBRIDGEN_STEP_TOLERANCE;
   a04=0.;
   a37=casadi_fabs(a37);
   a37=casadi_fmax(a04,a37);
@@ -15268,7 +15270,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a318);
   a029=sqrt(a029);
   if (hg_res11) hg_res11[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a318=0.;
   a046=casadi_fabs(a046);
   a046=casadi_fmax(a318,a046);
@@ -19772,7 +19774,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a029=(a029+a313);
   a029=sqrt(a029);
   if (hg_res12) hg_res12[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a313=0.;
   a046=casadi_fabs(a046);
   a046=casadi_fmax(a313,a046);

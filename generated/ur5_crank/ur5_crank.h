@@ -27,7 +27,8 @@
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
- * measured at generation with gcc 12.2.0 -O2:
+ * measured at generation with gcc 12.2.0 -O2; the generated code's frames only: add
+ * 192 bytes for libm's (sin, cos, atan2, sqrt, exp: 168 B measured on glibc x86-64):
  *   ur5_crank_dynamics_eval                  <= 800 bytes
  *   ur5_crank_environment_eval               <= 192 bytes
  *   ur5_crank_coupled_dynamics_eval          <= 2032 bytes
@@ -514,7 +515,7 @@ size_t ur5_crank_filter_measures_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
  *   residual[1] weighted pose error left at s_m (angles wrapped)
  *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
- *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
+ *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10; the float build's: the manifest's environment.gauss_newton_step_tolerance)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
  *       unit 1; (19), 003
@@ -947,7 +948,7 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
  *   residual[1] weighted pose error left at s_m (angles wrapped)
  *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
- *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
+ *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10; the float build's: the manifest's environment.gauss_newton_step_tolerance)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
  *       unit 1; (19), 003
@@ -1148,7 +1149,7 @@ size_t ur5_crank_tick_003_force_sizeof(int which);
  *       unit m/s, rad/s; frame: LOCAL_WORLD_ALIGNED at the operational frame, linear first; symbol v_m; v = T s_dot, (5), 003
  *   residual[1] weighted pose error left at s_m (angles wrapped)
  *       unit 1; symbol |p_m - Gamma(s_m)|_A; (19), 003
- *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10)
+ *   iterations[1] Gauss-Newton steps larger than 1e-10 (of 10; the float build's: the manifest's environment.gauss_newton_step_tolerance)
  *       unit 1; (19), 003
  *   converged[1] 1 if the last step is within the tolerance, else 0 (status NOT_CONVERGED)
  *       unit 1; (19), 003

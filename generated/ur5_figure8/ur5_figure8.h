@@ -27,7 +27,8 @@
  *
  * Stack use per *_eval call (an upper bound: the sum of the -fstack-usage frames along the
  * deepest call chain _eval -> <task>_<fn> -> casadi_f<k> -> helper, or _eval -> checks, _refuse -> <task>_<fn>_safe -> casadi_f<m> -> helper),
- * measured at generation with gcc 12.2.0 -O2:
+ * measured at generation with gcc 12.2.0 -O2; the generated code's frames only: add
+ * 192 bytes for libm's (sin, cos, atan2, sqrt, exp: 168 B measured on glibc x86-64):
  *   ur5_figure8_dynamics_eval                <= 800 bytes
  *   ur5_figure8_surface_eval                 <= 80 bytes
  *   ur5_figure8_surface_coordinates_eval     <= 464 bytes

@@ -58,9 +58,11 @@ extern "C" {
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
+#define HYBRIDGEN_STEP_TOLERANCE 7.9e-06
 #else
 #define HYBRIDGEN_FLOOR 1e-300
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
+#define HYBRIDGEN_STEP_TOLERANCE 1e-10
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -5330,7 +5332,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a51=(a51+a17);
   a51=sqrt(a51);
   if (hg_res3) hg_res3[0]=a51;
-  a51=1.0000000000000000e-10;
+  a51=HYBRIDGEN_STEP_TOLERANCE;
   a17=0.;
   a26=casadi_fabs(a26);
   a26=casadi_fmax(a17,a26);
@@ -14134,7 +14136,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a217);
   a029=sqrt(a029);
   if (hg_res11) hg_res11[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a217=0.;
   a284=casadi_fabs(a284);
   a284=casadi_fmax(a217,a284);
@@ -18225,7 +18227,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a029=(a029+a266);
   a029=sqrt(a029);
   if (hg_res12) hg_res12[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a266=0.;
   a198=casadi_fabs(a198);
   a198=casadi_fmax(a266,a198);
