@@ -411,6 +411,11 @@ def check_ticks(ticks: list[tuple[str, str]], records: int, build_root: Path, se
                 "stack_measured": f32["stack_measured"],
                 "near_singular_added": int(sum(f == 2 and h in (0, 1) for f, h in
                                                zip(f32["status"], host_status, strict=True))),
+                # 003's fit: converged (1) per record, float and host double (none: no fit)
+                **({"converged": f32["outputs"][:, c].tolist(),
+                    "host_converged": host[:, c].tolist()}
+                   if any(p.name == "converged" for p in fn.outputs)
+                   and (c := output_offset(fn, "converged")) >= 0 else {}),
                 "soft_float_calls": undefined_soft_float(f_elf.parent / "task.o")}
         results.append(result)
     return results
@@ -511,6 +516,10 @@ def markdown(results: list[dict[str, Any]], records: int, seed: int) -> str:
         worst_growth = max(settled, key=lambda r: r["single"]["tau_error_times_pivot"])
         max_tau_growth = worst_growth["single"]["tau_error_times_pivot"]
         max_ok = max(r["single"]["ok_max_tau_error"] for r in results)
+        both = [(f == 1, h == 1 and code >= 0) for r in results if "converged" in r["single"]
+                for f, h, code in zip(r["single"]["converged"], r["single"]["host_converged"],
+                                      r["single"]["status"], strict=True)]
+        fits = (sum(f and h for f, h in both), sum(h for _, h in both))
         unverified = [r for r in settled if not r["single"]["ok_records"]
                       and r["single"]["tau_error_times_pivot"] > WRONG_TORQUE * 1e-3]
         lines += [
@@ -544,12 +553,15 @@ def markdown(results: list[dict[str, Any]], records: int, seed: int) -> str:
             "'to NEAR_SINGULAR' below). With double's threshold the float build returned OK "
             f"with a tau more than {WRONG_TORQUE:g} off double's (runtime/core/contract.py, "
             "NEAR_SINGULAR_THRESHOLD_SINGLE); now 'wrong' counts them. The other thresholds "
-            "(SINGULAR 1e-12, the symmetry and psd tolerances 1e-9, the fits' step tolerance "
-            "1e-10) are double's; float cannot meet the last (a step of a fitted coordinate of "
-            "order 1 rounds to ~1e-7): 003's fits return NOT_CONVERGED (1, degraded, outputs "
-            "kept) where double converges (the status-differs column less its NEAR_SINGULAR "
-            "part; their iterations output then differs by up to 10), so the float 003 ticks "
-            "are OK only where the fit stops exactly. The orthogonality output is the "
+            "(SINGULAR 1e-12, the symmetry and psd tolerances 1e-9) are double's. 003's "
+            "Gauss-Newton fits stop at float's own step tolerance (the manifest's "
+            "environment.gauss_newton_step_tolerance: 16 FLT_EPSILON times the task's scale, "
+            "max over the domain of |s| + |Γ(s)| / σ_min(Γ_s); ur5_crank 5.4e-5, "
+            "ur5_spring_plate 7.9e-6, panda_rigid_plane 8.9e-6): with double's 1e-10, which a "
+            "step of a fitted coordinate of order 1 (rounding to ~1e-7) cannot meet, every "
+            "float 003 fit returned NOT_CONVERGED; now the float fit converges on "
+            f"{fits[0]} of the {fits[1]} records where double's converged and float did not "
+            "refuse. The orthogonality output is the "
             "tolerance less the largest "
             "cosine: it differs by the two tolerances' difference, 1e-5, by construction.", "",
             "| task · tick | status differs (to NEAR_SINGULAR) | OK records: max tau error "

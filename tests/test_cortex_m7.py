@@ -34,7 +34,8 @@ RECORDS = 8
 # crank), 004 (the push), 001's hand (Theorem 4).
 SLICE = [("panda_rod", "tick_000"), ("ur5_sphere", "tick_001"), ("ur5_crank", "tick_003_motion"),
          ("panda_push", "tick_004"), ("hand_pen", "hand_control")]
-SINGLE = [("ur5_sphere", "tick_001"), ("panda_rod", "tick_000"), ("panda_push", "tick_004")]
+SINGLE = [("ur5_sphere", "tick_001"), ("panda_rod", "tick_000"), ("panda_push", "tick_004"),
+          ("ur5_crank", "tick_003_motion")]
 STACK_SIZE = 0x4000  # examples/cortex_m7/mps2_an500.ld
 
 
@@ -141,6 +142,21 @@ def test_tick_fits_a_microcontroller(results, key):
     work = m7.load(ROOT / "generated" / task)[tick]
     assert r["bytes"]["in"] == 8 * sum(p.size for p in work.inputs)
     assert r["bytes"]["out"] == 8 * sum(p.size for p in work.outputs)
+
+
+@needs_tools
+def test_single_precision_fit_converges_where_double_does(results):
+    """003's Gauss-Newton fit in float: its step tolerance is float's own (the manifest's
+    environment.gauss_newton_step_tolerance, from FLT_EPSILON and the crank's scale, 5.4e-5),
+    so a float fit converges on every record where double's does; with double's 1e-10 it
+    never did (NOT_CONVERGED on every record of the float 003 ticks)."""
+    r = results["ur5_crank", "tick_003_motion"]
+    s = r["single"]
+    settled = [k for k, (h, f_code) in enumerate(zip(s["host_converged"], s["status"],
+                                                       strict=True)) if h == 1 and f_code >= 0]
+    assert len(settled) >= RECORDS // 2
+    assert all(s["converged"][k] == 1 for k in settled), s["converged"]
+    assert all(s["status"][k] != 1 for k in settled), s["status"]
 
 
 @needs_tools
