@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
-from hybridgen.derive.stack_usage import bound
+from hybridgen.derive.stack_usage import LIBM_STACK_MARGIN, bound
 from hybridgen.runtime import load
 from hybridgen.runtime.core.module import GeneratedFunction, InputError, StatusError
 
@@ -493,8 +493,13 @@ def markdown(results: list[dict[str, Any]], records: int, seed: int) -> str:
         "memset). RAM: the caller's `_in`, `_out` and `_workspace` structs (sizeof on the "
         "target; the generated code has no .data or .bss), and the stack of one call: measured "
         "(the stack painted at reset, its lowest word written) and the -fstack-usage bound of "
-        "derive/stack_usage.py on the target's .su file, which does not count libm's frames "
-        "(the host's bound, from the manifest, in brackets).", "",
+        "derive/stack_usage.py on the target's .su file (the host's bound, the manifest's "
+        "stack_bytes, in brackets); neither counts libm's frames, for which the manifest gives "
+        f"libm_margin_bytes ({LIBM_STACK_MARGIN} B): the measured stack exceeds the target's "
+        f"bound by at most {max(r['stack_measured'] - r['stack_bound'] for r in results)} B "
+        "and the host's by at most "
+        f"{max(r['stack_measured'] - r['stack_bound_host'] for r in results)} B "
+        "(tests/test_cortex_m7.py holds both within the margin).", "",
         "| task · tick | flash: generated (.text + .rodata) | flash: libm, libc | "
         "_in + _out + _workspace | stack: measured / bound [host] |",
         "|---|---|---|---|---|"]

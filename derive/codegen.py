@@ -291,6 +291,10 @@ class CodegenContext:
                            for x in port.limits],
                 "rate_limit": None if port.rate_limit is None else repr(port.rate_limit),
                 "limit_offset": port.limit_offset,
+                "exponent": repr(port.exponent),
+                "near_singular": repr(contract.near_singular_threshold(port.exponent)),
+                "near_singular_single": repr(
+                    contract.near_singular_threshold_single(port.exponent)),
             })
         return result
 
@@ -387,6 +391,11 @@ class CodegenContext:
                 **({"limit_offset": port.limit_offset} if port.limit_offset else {}),
                 **({"bounds": list(port.bounds)} if port.bounds else {}),
                 **({"tolerance": port.tolerance} if port.residual else {}),
+                **({"amplification_exponent": port.exponent,
+                    "near_singular_threshold": contract.near_singular_threshold(port.exponent),
+                    "near_singular_threshold_single":
+                        contract.near_singular_threshold_single(port.exponent)}
+                   if port.pivot else {}),
             }
             for name, sp, port in self._ports(reg, inputs)
         ]

@@ -80,6 +80,8 @@ class Port:
     bounds: tuple[float, float] | None = None  # a range input: lower <= x <= upper
     tolerance: float | None = None  # a residual output: passes while <= tolerance
     matrix: bool = False  # shaped [rows, cols] in the manifest even with one column (N: 6 x r)
+    exponent: float = 0.5  # a pivot output: p of the law's |tau| ~ pivot_ratio^-p (contract.
+    #                        near_singular_threshold(p): amplification 1e3 there)
 
     def __post_init__(self) -> None:
         for name in ("unit", "description", "frame"):
@@ -94,6 +96,9 @@ class Port:
                 self.bounds is not None and not self.bounds[0] <= self.bounds[1]):
             raise ValueError(f"a range Port needs bounds = (lower, upper), lower <= upper, and "
                              f"only a range Port has bounds: {self.checks}, {self.bounds}")
+        if not self.exponent > 0 or (self.exponent != 0.5 and not self.pivot):
+            raise ValueError(f"an exponent > 0 belongs to a pivot Port only: {self.checks}, "
+                             f"{self.exponent}")
         if self.residual != (self.tolerance is not None) or (
                 self.tolerance is not None and not self.tolerance > 0):
             raise ValueError(f"a residual Port needs a tolerance > 0, and only a residual Port "

@@ -685,9 +685,26 @@ def applied_torque(sig: Signature, task: Task, q: cs.SX, tau: cs.SX) -> cs.SX:
     return cs.vertcat(*rows)
 
 
-def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
+TWICE_INVERTED = 1.0
+"""p of |tau| ~ pivot_ratio^-p for a law that inverts its Jacobian twice (J^-1 and the J^-1 J_dot
+J^-1 of q_ddot, or the pseudo-inverse's derivative of 002's passivity laws): measured 0.98-1.13
+(tests/safety_probe.py --exponents: 001's cole_control and tick_001 on the UR5, 003's four on
+the UR5, 002's passivity laws on the 3-joint UR5 and the 7-joint Panda), against 0.42-0.57 for
+the laws that invert Lambda^-1 = J M^-1 J^T once."""
+
+
+def inverted_twice_exponent(task: Task) -> float:
+    """The pivot output's exponent of 001's and 003's laws: TWICE_INVERTED where the 6 x nv
+    frame Jacobian is square (nv = 6: J^-1 itself), 1/2 on a redundant arm (the Panda's 003
+    force_control: 0.50, its pseudo-inverse weighted by M^-1)."""
+    return TWICE_INVERTED if task.robot.nv == 6 else 0.5
+
+
+def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX,
+                    near: float = NEAR_SINGULAR_THRESHOLD) -> cs.SX:
     """1 where an adaptive law may update its estimate this tick, else 0: the pivot ratio is
-    not below NEAR_SINGULAR_THRESHOLD and the law's torque ``tau`` (gravity included) is within
+    not below ``near`` (the law's near-singular threshold: contract.near_singular_threshold of
+    its exponent) and the law's torque ``tau`` (gravity included) is within
     every finite effort limit (the wrapper's clip leaves it unchanged; the rate limit aside).
 
     The estimate's rate carries the same amplification as the torque near a singularity (J_A⁻ᵀ
@@ -697,7 +714,7 @@ def adaptation_gate(task: Task, tau: cs.SX, pivot: cs.SX) -> cs.SX:
     anti-windup of an adaptive law (the estimate does not learn from a torque never applied)."""
     limits = np.array(effort_limits(task))
     finite = np.isfinite(limits)
-    inside = pivot >= NEAR_SINGULAR_THRESHOLD
+    inside = pivot >= near
     if finite.any():
         excess = cs.fabs(tau[np.flatnonzero(finite).tolist()]) - sx(limits[finite])
         inside = cs.logic_and(inside, cs.mmax(excess) <= 0)

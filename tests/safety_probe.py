@@ -22,7 +22,7 @@ def walk(task: str, fn_name: str, seeds: int = 3) -> dict[str, float]:
     """The largest law |tau_unsaturated| (N m|N) at a status >= 0 ("accepted") and at status 0
     ("ok"), below ("band") and at or above ("above") the near-singular threshold."""
     fn = ts.function(task, fn_name)
-    near = ts.MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"]
+    near = ts.near_threshold(task, fn_name)
     outs = {p.name: p for p in fn.outputs}
     law_port, pivot_port = outs["tau_unsaturated"], outs["pivot_ratio"]
     worst = dict.fromkeys(("band accepted", "band ok", "above accepted", "above ok"), 0.0)
@@ -58,7 +58,8 @@ EXPONENT_CASES = [
     ("hand_pen", "hand_control")]
 
 
-def exponent(task: str, fn_name: str, seed: int) -> tuple[float, float]:
+def exponent(task: str, fn_name: str, seed: int, steps: np.ndarray = STEPS
+             ) -> tuple[float, float]:
     """(p of |tau_unsaturated| ~ ratio^-p, a least-squares fit in log-log over ratios in
     [1e-10, 1e-5] along the walk of valid sample ``seed``, on the kernel (no wrapper: refused
     rows are not zeroed); the largest law at ratios in [1e-6, 1e-4))."""
@@ -66,7 +67,7 @@ def exponent(task: str, fn_name: str, seed: int) -> tuple[float, float]:
     base = ts.valid_inputs(fn, seed)[0]
     target = ts.pivot_recipe(task, fn_name)(base)
     ratio, law = [], []
-    for t in STEPS:
+    for t in steps:
         values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
                   for k in base}
         if "q" in values:

@@ -551,8 +551,12 @@ def test_euler_map_singularity_is_refused_before_the_torque_blows_up(tasks, modu
                     fn(**inputs)
                 assert err.value.status == -5
             else:
-                out = fn(**inputs)
-                assert fn.last_status in (0, 3) and out["pivot_ratio"].item() > 1e-6
+                out = fn(**inputs)  # NEAR_SINGULAR below the law's own threshold (1e-3:
+                # cole_control's torque grows like 1 / pivot_ratio on the UR5)
+                ratio, near = out["pivot_ratio"].item(), next(
+                    p["near_singular_threshold"] for p in fn.spec["outputs"]
+                    if p["name"] == "pivot_ratio")
+                assert fn.last_status in ((0, 3) if ratio >= near else (2,)) and ratio > 1e-6
     assert rates[0.0101] * 0.0101 == pytest.approx(rates[0.5] * 0.5, rel=0.5)  # ~ 1 / cos
     assert law[0.0101] < 1.2 * law[0.5]  # refused before the torque grows ...
     assert law[1e-3] > 4 * law[0.0101] and law[1e-6] > 1e4  # ... which it does past the margin

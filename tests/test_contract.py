@@ -110,10 +110,20 @@ def assert_carries_the_contract(folder: Path) -> None:
         refusal = body.index("_STATUS_NONFINITE_OUTPUT")
         for port in spec["outputs"]:
             name = port["name"]
+            macro = f"{spec['c_function'][:-5]}_out_{name}".upper()
+            if "pivot" in port["checks"]:  # its own threshold: amplification 1e3 at it
+                p = port["amplification_exponent"]
+                near, single = (port["near_singular_threshold"],
+                                port["near_singular_threshold_single"])
+                assert near == contract.near_singular_threshold(p) and single == max(
+                    near, contract.NEAR_SINGULAR_THRESHOLD_SINGLE)
+                assert abs(near ** -p / contract.AMPLIFICATION_BOUND - 1) < 1e-2
+                assert (f"#define {macro}_NEAR_SINGULAR_THRESHOLD {single!r}  " in header
+                        and f"#define {macro}_NEAR_SINGULAR_THRESHOLD {near!r}  " in header)
             guards = {
                 "converged": f"if (!(out->{name}[0] == 1) && status < {up}_STATUS_NOT_CONVERGED)"
                              f" status = {up}_STATUS_NOT_CONVERGED;",
-                "pivot": f"if (!(out->{name}[0] >= {up}_NEAR_SINGULAR_THRESHOLD) && "
+                "pivot": f"if (!(out->{name}[0] >= {macro}_NEAR_SINGULAR_THRESHOLD) && "
                          f"status < {up}_STATUS_NEAR_SINGULAR) status = "
                          f"{up}_STATUS_NEAR_SINGULAR;",
                 "saturate": f"v = out->{name}[k];",  # the clip loop of this port
@@ -137,8 +147,10 @@ def assert_carries_the_contract(folder: Path) -> None:
                 assert saturated > refusal
                 for pivot in (p["name"] for p in spec["outputs"] if "pivot" in p["checks"]):
                     # near-singular and clipped: refused before SATURATED is given
+                    threshold = next(p["near_singular_threshold"] for p in spec["outputs"]
+                                     if p["name"] == pivot)
                     near = body.index(f"if (clipped && !(out->{pivot}[0] >= "
-                                      f"{contract.NEAR_SINGULAR_THRESHOLD!r})) ")
+                                      f"{threshold!r})) ")
                     assert near < saturated
                     assert body[near:saturated].count("_STATUS_SINGULAR") == 1
             if "safe" in port["checks"]:  # a refusal keeps tau_safe (the refuse helper)

@@ -160,6 +160,20 @@ def test_single_precision_fit_converges_where_double_does(results):
 
 
 @needs_tools
+@pytest.mark.parametrize("key", SLICE, ids=".".join)
+def test_measured_stack_is_within_the_bound_plus_the_libm_margin(results, key):
+    """The stack one call used on the M7 (newlib's libm frames included) is within the
+    target's -fstack-usage bound and the manifest's host stack_bytes, each plus the manifest's
+    libm_margin_bytes: the frames the bounds leave out (before, the M7 exceeded stack_bytes by
+    up to 64 B with nothing saying so)."""
+    r = results[key]
+    margin = m7.json.loads((ROOT / "generated" / key[0] / "manifest.json").read_text())[
+        "stack_usage"]["libm_margin_bytes"]
+    assert r["stack_measured"] <= r["stack_bound"] + margin
+    assert r["stack_measured"] <= r["stack_bound_host"] + margin
+
+
+@needs_tools
 @pytest.mark.parametrize("key", SINGLE, ids=".".join)
 def test_single_precision_build(results, key):
     """casadi_real = float for the single-precision FPU (fpv5-sp-d16): no software double

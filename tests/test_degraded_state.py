@@ -19,7 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import safety_probe
 import test_status as ts
+
+from hybridgen.runtime.core import contract
 
 # (task, function, first index of the estimate in z): z = (integral of the force error (3),
 # the estimate).
@@ -41,13 +44,13 @@ def test_adaptive_estimate_is_held_near_a_singularity(task, fn_name, start):
     the fresh state gives up to the integral's own step (within 1 %); a regular unsaturated call
     (t = 0) does adapt."""
     fn = ts.function(task, fn_name)
-    near = ts.MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"]
+    near = ts.near_threshold(task, fn_name)
     held = 0
     for seed in range(3):
         base = ts.valid_inputs(fn, seed)[0]
         target = ts.pivot_recipe(task, fn_name)(base)
         samples = [{k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
-                    for k in base} for t in 1 - 10.0 ** -np.arange(0, 13, 0.5)]
+                    for k in base} for t in 1 - 10.0 ** -np.arange(0, 13, 0.05)]
         status, out = ts.c_batch(task, fn, samples)
         pivot = _block(fn, out, "pivot_ratio")[:, 0]
         z_next = _block(fn, out, "z_next")
@@ -323,3 +326,58 @@ def test_force_loop_z_max_bounds_the_separate_integrator(tmp_path):
         z = bounded(**{**values, "z": z})["z_next"]
         assert bounded.last_status >= 0
     assert np.abs(z_free).max() > 50.0 and np.abs(z).max() == 5.0
+
+
+@pytest.mark.parametrize(("task", "fn_name"), safety_probe.EXPONENT_CASES,
+                         ids=[".".join(c) for c in safety_probe.EXPONENT_CASES])
+def test_the_declared_exponent_is_the_measured_one(task, fn_name):
+    """The manifest's amplification_exponent p of each law (derive.robot.TWICE_INVERTED where
+    it inverts J twice, else 1/2) is the slope of log |tau_unsaturated| against log
+    pivot_ratio along the walk of its first valid sample to its singular recipe
+    (tests/safety_probe.py exponent, on the kernel, 81 steps): within 0.15, so that its
+    NEAR_SINGULAR threshold is where its amplification reaches AMPLIFICATION_BOUND."""
+    declared = next(p["amplification_exponent"] for p in
+                    ts.MANIFESTS[task]["functions"][fn_name]["outputs"] if "pivot" in p["checks"])
+    measured, _ = safety_probe.exponent(task, fn_name, 0, safety_probe.STEPS[::4])
+    assert abs(declared - measured) <= 0.15, (declared, measured)
+
+
+# The laws with |tau| ~ 1/ratio, on each kind of derivation (001, 002, 003).
+TWICE_INVERTED = [("ur5_parallel", "parallel_passivity"), ("panda_parallel", "parallel_passivity"),
+                  ("ur5_figure8", "cole_control"), ("ur5_crank", "force_control")]
+
+
+@pytest.mark.parametrize(("task", "fn_name"), TWICE_INVERTED, ids=".".join)
+def test_a_one_over_ratio_law_is_degraded_at_its_own_threshold(task, fn_name):
+    """A law whose torque grows like 1/ratio reaches a thousandfold amplification at ratio 1e-3,
+    not 1e-6: its NEAR_SINGULAR threshold is 1e-3 (contract.near_singular_threshold(1)), so
+    along the walk to its singular recipe no call returns SATURATED (the clip sent) or OK below
+    1e-3, and a clipped law there is refused. Before, with the uniform 1e-6, the walks returned
+    SATURATED at ratios in [1e-6, 1e-3) with laws up to 2.6e6 N m (panda_parallel)."""
+    fn = ts.function(task, fn_name)
+    near = ts.near_threshold(task, fn_name)
+    assert near == contract.near_singular_threshold(1.0) == 1e-3
+    outs = {p.name: p for p in fn.outputs}
+    base = ts.valid_inputs(fn, 0)[0]
+    target = ts.pivot_recipe(task, fn_name)(base)
+    samples = []
+    for t in safety_probe.STEPS[::2]:
+        values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
+                  for k in base}
+        if "q" in values:
+            values["q"] = ts.unit_pairs(task, values["q"])
+        samples.append(values)
+    status, out = ts.c_batch(task, fn, samples)
+    kernel = [ts._kernel(task, fn_name)(**values) for values in samples]
+    ratio = np.array([float(k["pivot_ratio"]) for k in kernel])
+    band = (ratio >= contract.SINGULAR_THRESHOLD) & (ratio < near)
+    assert band.any()
+    assert not np.isin(status[band], [ts.CODE["OK"], ts.CODE["SATURATED"]]).any(), status[band]
+    clipped = [k for k in np.flatnonzero(band) if ts._clipped(fn, kernel[k], samples[k])]
+    assert clipped and (status[clipped] == ts.CODE["SINGULAR"]).all()
+    accepted = status >= 0
+    law = np.abs(out[:, outs["tau_unsaturated"].offset:outs["tau_unsaturated"].offset
+                     + outs["tau_unsaturated"].size]).max(axis=1)
+    limits = next(p["limits"] for p in fn.spec["outputs"] if p["name"] == "tau")
+    limit = max(np.inf if x is None else x for x in limits)
+    assert law[accepted & (status == ts.CODE["SATURATED"])].max(initial=0) <= 1e3 * limit

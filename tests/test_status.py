@@ -121,6 +121,13 @@ def library(task: str) -> ctypes.CDLL:
     return ctypes.CDLL(str(module(task).library_path))
 
 
+def near_threshold(task: str, fn: str) -> float:
+    """The function's NEAR_SINGULAR threshold: its pivot output's (contract.
+    near_singular_threshold of the law's amplification exponent)."""
+    return next(p["near_singular_threshold"] for p in MANIFESTS[task]["functions"][fn]["outputs"]
+                if "pivot" in p["checks"])
+
+
 def function(task: str, fn: str) -> GeneratedFunction:
     """Through ``.functions``, not ``module[fn]``: a status test is no reference check, so it
     must not count for tests/test_coverage.py (which would otherwise pass for every function
@@ -651,8 +658,7 @@ def test_singular_factorisation_is_refused(task, fn_name):
         status, _ = c_batch(task, fn, samples)
         assert np.isin(status, _accepted(fn)).all(), status
         ratio = {float(_kernel(task, fn_name)(**values)["pivot_ratio"]) for values in samples}
-        assert len(ratio) == 1 and ratio.pop() >= MANIFESTS[task]["contract"]["tolerances"][
-            "near_singular_threshold"]
+        assert len(ratio) == 1 and ratio.pop() >= near_threshold(task, fn_name)
         return
     if fn_name in GEOMETRIC_PIVOT:
         status, _ = c_batch(task, fn, valid_inputs(fn))
@@ -716,7 +722,7 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
     if _constant_pivot(task, fn_name):
         pytest.skip(f"{task}.{fn_name}: the pivot ratio depends on no input (no band to reach)")
     tolerances = MANIFESTS[task]["contract"]["tolerances"]
-    low, high = tolerances["singular_threshold"], tolerances["near_singular_threshold"]
+    low, high = tolerances["singular_threshold"], near_threshold(task, fn_name)
     base = valid_inputs(fn)[0]
     target = pivot_recipe(task, fn_name)(base)
 
@@ -963,7 +969,7 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         assert (status[~kernel_finite] < 0).all(), (port.name, status)
         # SINGULAR only where the kernel's pivot ratio is in or below the near-singular band
         # (q or u_d at 1e200 wraps to a rotation error near pi: the guard zeroes the pivot)
-        high = MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"]
+        high = near_threshold(task, fn_name)
         assert (pivot[status == CODE["SINGULAR"]] < high).all(), (port.name, status, pivot)
         # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
         conditioned = [CODE["INVALID_INPUT"]] if any(

@@ -43,6 +43,7 @@ from ..robot import (
     SymbolicRobot,
     frame_dofs,
     integral_hold,
+    inverted_twice_exponent,
     rpy_from_rotation,
     rpy_rate_matrix,
     rpy_rate_matrix_inverse,
@@ -507,7 +508,7 @@ def cole_outputs(sig: Signature, task: Task, spec: SurfaceSpec, li: LawInputs, p
                checked_residual(PORT_RESIDUAL, task))
     sig.output("pivot_ratio", min_ratio(d.pivot, pivot_u, BtB.pivot_ratio,
                                         wrap_margin(e_r, spec.angle_parameters)),
-               PORT_PIVOT_RATIO)
+               dataclasses.replace(PORT_PIVOT_RATIO, exponent=inverted_twice_exponent(task)))
     unilateral_condition(sig, spec, li.lambda_d)
 
 

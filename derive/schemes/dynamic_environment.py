@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import casadi as cs
@@ -47,6 +47,7 @@ from ..robot import (
     PORT_Q_DOT,
     OperationalSpace,
     SymbolicRobot,
+    inverted_twice_exponent,
     operational_space,
     requires_operational_space,
     rpy_from_rotation,
@@ -68,6 +69,12 @@ STEP_ROUNDINGS = 16
 """Roundings of float's epsilon allowed in the last step (``step_tolerance_single``)."""
 DOMAIN_SAMPLES = 9
 """Points per coordinate of the domain grid on which the fit's scale is taken."""
+
+
+def law_pivot_port(port: Port, task: Task) -> Port:
+    """``port`` with the exponent of 003's laws (20)-(23): they invert J twice (the measured
+    acceleration's J^-1 and Lambda), ``inverted_twice_exponent``."""
+    return replace(port, exponent=inverted_twice_exponent(task))
 
 
 def step_tolerance_single(spec: EnvironmentSpec) -> float:
@@ -679,7 +686,7 @@ def build_force_control(task: Task) -> Derived:
     spec = environment_spec(task)
     sig = Signature("force_control")
     cm = force_law(sig, task, spec, _law_inputs(sig, task, spec))
-    sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
+    sig.output("pivot_ratio", cm.pivot_ratio, law_pivot_port(PORT_PIVOT_RATIO, task))
     return sig.function()
 
 
@@ -730,7 +737,7 @@ def build_motion_control(task: Task) -> Derived:
     spec = environment_spec(task)
     sig = Signature("motion_control")
     cm = motion_law(sig, task, spec, _law_inputs(sig, task, spec))
-    sig.output("pivot_ratio", cm.pivot_ratio, PORT_PIVOT_RATIO)
+    sig.output("pivot_ratio", cm.pivot_ratio, law_pivot_port(PORT_PIVOT_RATIO, task))
     return sig.function()
 
 

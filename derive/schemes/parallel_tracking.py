@@ -49,18 +49,19 @@ adaptation (Γ = 0.01 · 1) makes V grow (tests/test_parallel_tracking.py).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import casadi as cs
 
-from hybridgen.runtime.core.contract import DT_RANGE
+from hybridgen.runtime.core.contract import DT_RANGE, near_singular_threshold
 
 from ..linalg import Cholesky, min_ratio
 from ..ports import Derivation, Derived, Port, Signature
 from ..robot import (
     PORT_Q,
     PORT_Q_DOT,
+    TWICE_INVERTED,
     SymbolicRobot,
     adaptation_gate,
     integral_hold,
@@ -241,6 +242,11 @@ def _passivity_reference(sig: Signature, c: _Common) -> _Reference:
     return _Reference(r, r_dot, c.ts.x_dot - r, k_D)
 
 
+PORT_PIVOT_PASSIVITY = replace(PORT_PIVOT, exponent=TWICE_INVERTED)
+"""The passivity laws' pivot ratio: their torque grows like 1/ratio on the 3-joint UR5 and the
+7-joint Panda alike (r's J_A^-1 and its derivative, (42)), NEAR_SINGULAR below 1e-3."""
+
+
 def _passivity_outputs(sig: Signature, c: _Common, u: cs.SX, ref: _Reference,
                        z_next: cs.SX, pivot: cs.SX) -> None:
     sig.output("u", u, PORT_U)
@@ -253,7 +259,7 @@ def _passivity_outputs(sig: Signature, c: _Common, u: cs.SX, ref: _Reference,
     sig.output("z_next", z_next, PORT_Z_NEXT if z_next.numel() == TASK_SIZE else Port(
         "N s; then per parameter of pi", "(∫Δf, π̂)", "z_next = z + Δt ż, (41), 002",
         "the state at the next sample", frame=WORLD + ", then " + PARAMETER_FRAME))
-    sig.output("pivot_ratio", pivot, PORT_PIVOT)
+    sig.output("pivot_ratio", pivot, PORT_PIVOT_PASSIVITY)
 
 
 def build_parallel_passivity(task: Task) -> Derived:
@@ -296,7 +302,8 @@ def build_parallel_passivity_adaptive(task: Task) -> Derived:
     tau = _torque(sig, task, c, u)
     pivot = min_ratio(c.ts.pivot_ratio, pivot)
     # π̂ held near a singularity and on saturation (Y ∝ 1/ratio there; docs/safety.md)
-    z_dot = cs.vertcat(c.delta_f, adaptation_gate(task, tau, pivot) * pi_hat_dot)
+    z_dot = cs.vertcat(c.delta_f, adaptation_gate(
+        task, tau, pivot, near_singular_threshold(PORT_PIVOT_PASSIVITY.exponent)) * pi_hat_dot)
     z_f = c.z[:TASK_SIZE]  # int(Delta f) held on a clipped tick (anti-windup, docs/safety.md)
     z_next = cs.vertcat(saturation_hold(task, tau, z_f, z_f + c.dt * c.delta_f),
                         c.z[TASK_SIZE:] + c.dt * z_dot[TASK_SIZE:])

@@ -58,7 +58,7 @@ def _tick_003(task: Task, name: str, law: Law) -> Derived:
     de.coordinates_outputs(sig, ct)
     de.filter_outputs(sig, ft)
     sig.output("pivot_ratio", min_ratio(ct.pivot_ratio, ft.pivot_ratio, cm.pivot_ratio),
-               PORT_PIVOT_RATIO_TICK)
+               de.law_pivot_port(PORT_PIVOT_RATIO_TICK, task))
     return sig.function()
 
 

@@ -1448,7 +1448,7 @@ int cartesian3_peg_surface_dynamics_eval(const cartesian3_peg_surface_dynamics_i
   if (out->pivot_ratio[0] < 1e-12) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!cartesian3_peg_finite(out, 10)) { cartesian3_peg_surface_dynamics_zero(out); return CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= CARTESIAN3_PEG_NEAR_SINGULAR_THRESHOLD) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= CARTESIAN3_PEG_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -1582,7 +1582,7 @@ int cartesian3_peg_cole_control_eval(const cartesian3_peg_cole_control_in* in, c
   if (out->pivot_ratio[0] < 1e-12) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!cartesian3_peg_finite(out, 20)) return cartesian3_peg_cole_control_refuse(in, out, work, CARTESIAN3_PEG_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= CARTESIAN3_PEG_NEAR_SINGULAR_THRESHOLD) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= CARTESIAN3_PEG_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < CARTESIAN3_PEG_STATUS_NEAR_SINGULAR) status = CARTESIAN3_PEG_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < CARTESIAN3_PEG_STATUS_OFF_MODEL) status = CARTESIAN3_PEG_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = cartesian3_peg_cole_control_limit;

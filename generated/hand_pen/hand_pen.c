@@ -10086,7 +10086,7 @@ int hand_pen_grasp_eval(const hand_pen_grasp_in* in, hand_pen_grasp_out* out, ha
   if (out->pivot_ratio[0] < 1e-12) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!hand_pen_finite(out, 195)) { hand_pen_grasp_zero(out); return HAND_PEN_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= HAND_PEN_NEAR_SINGULAR_THRESHOLD) && status < HAND_PEN_STATUS_NEAR_SINGULAR) status = HAND_PEN_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= HAND_PEN_GRASP_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < HAND_PEN_STATUS_NEAR_SINGULAR) status = HAND_PEN_STATUS_NEAR_SINGULAR;
   if (!(out->grasp_residual[0] <= 0.001) && status < HAND_PEN_STATUS_OFF_MODEL) status = HAND_PEN_STATUS_OFF_MODEL;
   return status;
 }
@@ -10244,7 +10244,7 @@ int hand_pen_hand_control_eval(const hand_pen_hand_control_in* in, hand_pen_hand
   if (out->pivot_ratio[0] < 1e-12) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!hand_pen_finite(out, 62)) return hand_pen_hand_control_refuse(in, out, work, HAND_PEN_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= HAND_PEN_NEAR_SINGULAR_THRESHOLD) && status < HAND_PEN_STATUS_NEAR_SINGULAR) status = HAND_PEN_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= HAND_PEN_HAND_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < HAND_PEN_STATUS_NEAR_SINGULAR) status = HAND_PEN_STATUS_NEAR_SINGULAR;
   if (!(out->friction_margin[0] >= 0) && status < HAND_PEN_STATUS_MARGIN_NOT_REACHED) status = HAND_PEN_STATUS_MARGIN_NOT_REACHED;
   if (!(out->grasp_residual[0] <= 0.001) && status < HAND_PEN_STATUS_OFF_MODEL) status = HAND_PEN_STATUS_OFF_MODEL;
   if (!(out->residual[0] <= 0.001) && status < HAND_PEN_STATUS_OFF_MODEL) status = HAND_PEN_STATUS_OFF_MODEL;

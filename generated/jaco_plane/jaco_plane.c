@@ -10124,7 +10124,7 @@ int jaco_plane_contact_eval(const jaco_plane_contact_in* in, jaco_plane_contact_
   if (out->pivot_ratio[0] < 1e-12) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!jaco_plane_finite(out, 49)) { jaco_plane_contact_zero(out); return JACO_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= JACO_PLANE_NEAR_SINGULAR_THRESHOLD) && status < JACO_PLANE_STATUS_NEAR_SINGULAR) status = JACO_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= JACO_PLANE_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < JACO_PLANE_STATUS_NEAR_SINGULAR) status = JACO_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -10255,7 +10255,7 @@ int jaco_plane_decoupled_control_eval(const jaco_plane_decoupled_control_in* in,
   if (out->pivot_ratio[0] < 1e-12) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!jaco_plane_finite(out, 74)) return jaco_plane_decoupled_control_refuse(in, out, work, JACO_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= JACO_PLANE_NEAR_SINGULAR_THRESHOLD) && status < JACO_PLANE_STATUS_NEAR_SINGULAR) status = JACO_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= JACO_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < JACO_PLANE_STATUS_NEAR_SINGULAR) status = JACO_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = jaco_plane_decoupled_control_limit;
     int k, clipped = 0;

@@ -14111,7 +14111,7 @@ int jaco_sphere_surface_coordinates_eval(const jaco_sphere_surface_coordinates_i
   if (out->pivot_ratio[0] < 1e-12) { jaco_sphere_surface_coordinates_zero(out); return JACO_SPHERE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!jaco_sphere_finite(out, 14)) { jaco_sphere_surface_coordinates_zero(out); return JACO_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= JACO_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < JACO_SPHERE_STATUS_NEAR_SINGULAR) status = JACO_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= JACO_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < JACO_SPHERE_STATUS_NEAR_SINGULAR) status = JACO_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < JACO_SPHERE_STATUS_OFF_MODEL) status = JACO_SPHERE_STATUS_OFF_MODEL;
   return status;
 }
@@ -14188,7 +14188,7 @@ int jaco_sphere_surface_dynamics_eval(const jaco_sphere_surface_dynamics_in* in,
   if (out->pivot_ratio[0] < 1e-12) { jaco_sphere_surface_dynamics_zero(out); return JACO_SPHERE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!jaco_sphere_finite(out, 31)) { jaco_sphere_surface_dynamics_zero(out); return JACO_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= JACO_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < JACO_SPHERE_STATUS_NEAR_SINGULAR) status = JACO_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= JACO_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < JACO_SPHERE_STATUS_NEAR_SINGULAR) status = JACO_SPHERE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -14326,7 +14326,7 @@ int jaco_sphere_cole_control_eval(const jaco_sphere_cole_control_in* in, jaco_sp
   if (out->pivot_ratio[0] < 1e-12) return jaco_sphere_cole_control_refuse(in, out, work, JACO_SPHERE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!jaco_sphere_finite(out, 39)) return jaco_sphere_cole_control_refuse(in, out, work, JACO_SPHERE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= JACO_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < JACO_SPHERE_STATUS_NEAR_SINGULAR) status = JACO_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= JACO_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < JACO_SPHERE_STATUS_NEAR_SINGULAR) status = JACO_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < JACO_SPHERE_STATUS_OFF_MODEL) status = JACO_SPHERE_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = jaco_sphere_cole_control_limit;
@@ -14339,7 +14339,7 @@ int jaco_sphere_cole_control_eval(const jaco_sphere_cole_control_in* in, jaco_sp
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return jaco_sphere_cole_control_refuse(in, out, work, JACO_SPHERE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return jaco_sphere_cole_control_refuse(in, out, work, JACO_SPHERE_STATUS_SINGULAR);
     if (clipped && status < JACO_SPHERE_STATUS_SATURATED) status = JACO_SPHERE_STATUS_SATURATED;
   }
   jaco_sphere_cole_control_clip_safe(out);

@@ -31515,7 +31515,7 @@ int panda_parallel_task_space_dynamics_eval(const panda_parallel_task_space_dyna
   if (out->pivot_ratio[0] < 1e-12) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_parallel_finite(out, 64)) { panda_parallel_task_space_dynamics_zero(out); return PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_TASK_SPACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -31712,7 +31712,7 @@ int panda_parallel_parallel_inverse_dynamics_eval(const panda_parallel_parallel_
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_parallel_finite(out, 38)) return panda_parallel_parallel_inverse_dynamics_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_parallel_parallel_inverse_dynamics_limit;
     int k, clipped = 0;
@@ -31864,7 +31864,7 @@ int panda_parallel_parallel_passivity_eval(const panda_parallel_parallel_passivi
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_parallel_finite(out, 43)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_PARALLEL_PASSIVITY_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_parallel_parallel_passivity_limit;
     int k, clipped = 0;
@@ -31876,7 +31876,7 @@ int panda_parallel_parallel_passivity_eval(const panda_parallel_parallel_passivi
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return panda_parallel_parallel_passivity_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);
     if (clipped && status < PANDA_PARALLEL_STATUS_SATURATED) status = PANDA_PARALLEL_STATUS_SATURATED;
   }
   panda_parallel_parallel_passivity_clip_safe(out);
@@ -32011,7 +32011,7 @@ int panda_parallel_parallel_pid_eval(const panda_parallel_parallel_pid_in* in, p
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_parallel_finite(out, 34)) return panda_parallel_parallel_pid_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_PARALLEL_PID_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_parallel_parallel_pid_limit;
     int k, clipped = 0;
@@ -32162,7 +32162,7 @@ int panda_parallel_parallel_pid_adaptive_gravity_eval(const panda_parallel_paral
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_parallel_finite(out, 62)) return panda_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_parallel_parallel_pid_adaptive_gravity_limit;
     int k, clipped = 0;
@@ -32320,7 +32320,7 @@ int panda_parallel_parallel_output_feedback_eval(const panda_parallel_parallel_o
   if (out->pivot_ratio[0] < 1e-12) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_parallel_finite(out, 52)) return panda_parallel_parallel_output_feedback_refuse(in, out, work, PANDA_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PARALLEL_STATUS_NEAR_SINGULAR) status = PANDA_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_parallel_parallel_output_feedback_limit;
     int k, clipped = 0;

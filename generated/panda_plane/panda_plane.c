@@ -33402,7 +33402,7 @@ int panda_plane_contact_eval(const panda_plane_contact_in* in, panda_plane_conta
   if (out->pivot_ratio[0] < 1e-12) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 49)) { panda_plane_contact_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -33532,7 +33532,7 @@ int panda_plane_decoupled_control_eval(const panda_plane_decoupled_control_in* i
   if (out->pivot_ratio[0] < 1e-12) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 77)) return panda_plane_decoupled_control_refuse(in, out, work, PANDA_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_plane_decoupled_control_limit;
     int k, clipped = 0;
@@ -33638,7 +33638,7 @@ int panda_plane_force_loop_eval(const panda_plane_force_loop_in* in, panda_plane
   if (out->pivot_ratio[0] < 1e-12) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 16)) { panda_plane_force_loop_zero(out); return PANDA_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_FORCE_LOOP_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -33794,7 +33794,7 @@ int panda_plane_tick_000_eval(const panda_plane_tick_000_in* in, panda_plane_tic
   if (out->pivot_ratio[0] < 1e-12) return panda_plane_tick_000_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 80)) return panda_plane_tick_000_refuse(in, out, work, PANDA_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_TICK_000_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_plane_tick_000_limit;
     int k, clipped = 0;
@@ -33990,7 +33990,7 @@ int panda_plane_tick_000_real_eval(const panda_plane_tick_000_real_in* in, panda
   if (out->pivot_ratio[0] < 1e-12) return panda_plane_tick_000_real_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 131)) return panda_plane_tick_000_real_refuse(in, out, work, PANDA_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_TICK_000_REAL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_plane_tick_000_real_limit;
     int k, clipped = 0;
@@ -34180,7 +34180,7 @@ int panda_plane_tick_000_pd_eval(const panda_plane_tick_000_pd_in* in, panda_pla
   if (out->pivot_ratio[0] < 1e-12) return panda_plane_tick_000_pd_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 93)) return panda_plane_tick_000_pd_refuse(in, out, work, PANDA_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_TICK_000_PD_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_plane_tick_000_pd_limit;
     int k, clipped = 0;
@@ -34364,7 +34364,7 @@ int panda_plane_tick_000_pd_lambda_eval(const panda_plane_tick_000_pd_lambda_in*
   if (out->pivot_ratio[0] < 1e-12) return panda_plane_tick_000_pd_lambda_refuse(in, out, work, PANDA_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_plane_finite(out, 93)) return panda_plane_tick_000_pd_lambda_refuse(in, out, work, PANDA_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PLANE_TICK_000_PD_LAMBDA_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_plane_tick_000_pd_lambda_limit;
     int k, clipped = 0;

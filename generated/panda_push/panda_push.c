@@ -16942,7 +16942,7 @@ int panda_push_contact_eval(const panda_push_contact_in* in, panda_push_contact_
   if (out->pivot_ratio[0] < 1e-12) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_push_finite(out, 49)) { panda_push_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PUSH_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -17063,7 +17063,7 @@ int panda_push_unknown_env_control_eval(const panda_push_unknown_env_control_in*
   if (out->pivot_ratio[0] < 1e-12) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_push_finite(out, 108)) return panda_push_unknown_env_control_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PUSH_UNKNOWN_ENV_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_push_unknown_env_control_limit;
     int k, clipped = 0;
@@ -17168,7 +17168,7 @@ int panda_push_unknown_env_contact_eval(const panda_push_unknown_env_contact_in*
   if (out->pivot_ratio[0] < 1e-12) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_push_finite(out, 22)) { panda_push_unknown_env_contact_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PUSH_UNKNOWN_ENV_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -17239,7 +17239,7 @@ int panda_push_special_basis_eval(const panda_push_special_basis_in* in, panda_p
   if (out->pivot_ratio[0] < 1e-12) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_push_finite(out, 38)) { panda_push_special_basis_zero(out); return PANDA_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PUSH_SPECIAL_BASIS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -17395,7 +17395,7 @@ int panda_push_tick_004_eval(const panda_push_tick_004_in* in, panda_push_tick_0
   if (out->pivot_ratio[0] < 1e-12) return panda_push_tick_004_refuse(in, out, work, PANDA_PUSH_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_push_finite(out, 180)) return panda_push_tick_004_refuse(in, out, work, PANDA_PUSH_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_PUSH_TICK_004_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_PUSH_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_push_tick_004_limit;
     int k, clipped = 0;

@@ -16209,7 +16209,7 @@ int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* i
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 49)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_ENVIRONMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16288,7 +16288,7 @@ int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dyna
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 91)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16362,7 +16362,7 @@ int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measur
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 9)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_FILTER_MEASURES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16440,7 +16440,7 @@ int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_envir
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 19)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED) status = PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED;
   return status;
 }
@@ -16568,7 +16568,7 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
   if (out->pivot_ratio[0] < 1e-12) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 31)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rigid_plane_force_control_limit;
     int k, clipped = 0;
@@ -16734,7 +16734,7 @@ int panda_rigid_plane_tick_003_force_eval(const panda_rigid_plane_tick_003_force
   if (out->pivot_ratio[0] < 1e-12) return panda_rigid_plane_tick_003_force_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 57)) return panda_rigid_plane_tick_003_force_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_TICK_003_FORCE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED) status = PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rigid_plane_tick_003_force_limit;

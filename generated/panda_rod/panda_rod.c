@@ -50349,7 +50349,7 @@ int panda_rod_contact_eval(const panda_rod_contact_in* in, panda_rod_contact_out
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 49)) { panda_rod_contact_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -50442,7 +50442,7 @@ int panda_rod_contact_dynamics_eval(const panda_rod_contact_dynamics_in* in, pan
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 104)) { panda_rod_contact_dynamics_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_CONTACT_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -50572,7 +50572,7 @@ int panda_rod_decoupled_control_eval(const panda_rod_decoupled_control_in* in, p
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 77)) return panda_rod_decoupled_control_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_decoupled_control_limit;
     int k, clipped = 0;
@@ -50679,7 +50679,7 @@ int panda_rod_force_loop_eval(const panda_rod_force_loop_in* in, panda_rod_force
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 14)) { panda_rod_force_loop_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_FORCE_LOOP_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -50757,7 +50757,7 @@ int panda_rod_projections_eval(const panda_rod_projections_in* in, panda_rod_pro
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 146)) { panda_rod_projections_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_PROJECTIONS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -50829,7 +50829,7 @@ int panda_rod_projections_general_eval(const panda_rod_projections_general_in* i
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 74)) { panda_rod_projections_general_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_PROJECTIONS_GENERAL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -50890,7 +50890,7 @@ int panda_rod_complement_eval(const panda_rod_complement_in* in, panda_rod_compl
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 25)) { panda_rod_complement_zero(out); return PANDA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_COMPLEMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -51047,7 +51047,7 @@ int panda_rod_tick_000_eval(const panda_rod_tick_000_in* in, panda_rod_tick_000_
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 72)) return panda_rod_tick_000_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_TICK_000_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_limit;
     int k, clipped = 0;
@@ -51203,7 +51203,7 @@ int panda_rod_tick_000_special_eval(const panda_rod_tick_000_special_in* in, pan
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 72)) return panda_rod_tick_000_special_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_TICK_000_SPECIAL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_special_limit;
     int k, clipped = 0;
@@ -51400,7 +51400,7 @@ int panda_rod_tick_000_real_eval(const panda_rod_tick_000_real_in* in, panda_rod
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_real_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 122)) return panda_rod_tick_000_real_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_TICK_000_REAL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_real_limit;
     int k, clipped = 0;
@@ -51591,7 +51591,7 @@ int panda_rod_tick_000_pd_eval(const panda_rod_tick_000_pd_in* in, panda_rod_tic
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_pd_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 85)) return panda_rod_tick_000_pd_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_TICK_000_PD_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_pd_limit;
     int k, clipped = 0;
@@ -51776,7 +51776,7 @@ int panda_rod_tick_000_pd_lambda_eval(const panda_rod_tick_000_pd_lambda_in* in,
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_tick_000_pd_lambda_refuse(in, out, work, PANDA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_finite(out, 85)) return panda_rod_tick_000_pd_lambda_refuse(in, out, work, PANDA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_TICK_000_PD_LAMBDA_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_STATUS_NEAR_SINGULAR) status = PANDA_ROD_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_tick_000_pd_lambda_limit;
     int k, clipped = 0;

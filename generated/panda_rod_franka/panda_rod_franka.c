@@ -15579,7 +15579,7 @@ int panda_rod_franka_contact_eval(const panda_rod_franka_contact_in* in, panda_r
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_franka_contact_zero(out); return PANDA_ROD_FRANKA_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_franka_finite(out, 49)) { panda_rod_franka_contact_zero(out); return PANDA_ROD_FRANKA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -15702,7 +15702,7 @@ int panda_rod_franka_decoupled_control_eval(const panda_rod_franka_decoupled_con
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_franka_decoupled_control_refuse(in, out, work, PANDA_ROD_FRANKA_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_franka_finite(out, 84)) return panda_rod_franka_decoupled_control_refuse(in, out, work, PANDA_ROD_FRANKA_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_franka_decoupled_control_limit;
     int k, clipped = 0;
@@ -15809,7 +15809,7 @@ int panda_rod_franka_force_loop_eval(const panda_rod_franka_force_loop_in* in, p
   if (out->pivot_ratio[0] < 1e-12) { panda_rod_franka_force_loop_zero(out); return PANDA_ROD_FRANKA_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rod_franka_finite(out, 14)) { panda_rod_franka_force_loop_zero(out); return PANDA_ROD_FRANKA_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_FORCE_LOOP_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16035,7 +16035,7 @@ int panda_rod_franka_tick_000_pd_eval(const panda_rod_franka_tick_000_pd_in* in,
   if (out->pivot_ratio[0] < 1e-12) return panda_rod_franka_tick_000_pd_refuse(in, out, work, PANDA_ROD_FRANKA_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rod_franka_finite(out, 92)) return panda_rod_franka_tick_000_pd_refuse(in, out, work, PANDA_ROD_FRANKA_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_ROD_FRANKA_TICK_000_PD_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR) status = PANDA_ROD_FRANKA_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rod_franka_tick_000_pd_limit;
     int k, clipped = 0;

@@ -12234,7 +12234,7 @@ int panda_wrist_push_wrist_control_eval(const panda_wrist_push_wrist_control_in*
   if (out->pivot_ratio[0] < 1e-12) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_wrist_push_finite(out, 88)) { panda_wrist_push_wrist_control_zero(out); return PANDA_WRIST_PUSH_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_WRIST_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_WRIST_PUSH_WRIST_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -12384,7 +12384,7 @@ int panda_wrist_push_wrist_tick_eval(const panda_wrist_push_wrist_tick_in* in, p
   if (out->pivot_ratio[0] < 1e-12) return panda_wrist_push_wrist_tick_refuse(in, out, work, PANDA_WRIST_PUSH_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_wrist_push_finite(out, 143)) return panda_wrist_push_wrist_tick_refuse(in, out, work, PANDA_WRIST_PUSH_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_WRIST_PUSH_NEAR_SINGULAR_THRESHOLD) && status < PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_WRIST_PUSH_WRIST_TICK_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR) status = PANDA_WRIST_PUSH_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_wrist_push_wrist_tick_limit;
     int k, clipped = 0;

@@ -9520,7 +9520,7 @@ int scara_rod_workcell_model_eval(const scara_rod_workcell_model_in* in, scara_r
   if (out->pivot_ratio[0] < 1e-12) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!scara_rod_finite(out, 155)) { scara_rod_workcell_model_zero(out); return SCARA_ROD_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= SCARA_ROD_NEAR_SINGULAR_THRESHOLD) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= SCARA_ROD_WORKCELL_MODEL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
   if (!(out->loop_residual[0] <= 0.001) && status < SCARA_ROD_STATUS_OFF_MODEL) status = SCARA_ROD_STATUS_OFF_MODEL;
   return status;
 }
@@ -9623,7 +9623,7 @@ int scara_rod_workcell_distribute_eval(const scara_rod_workcell_distribute_in* i
   if (out->pivot_ratio[0] < 1e-12) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!scara_rod_finite(out, 32)) return scara_rod_workcell_distribute_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= SCARA_ROD_NEAR_SINGULAR_THRESHOLD) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= SCARA_ROD_WORKCELL_DISTRIBUTE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
   if (!(out->loop_residual[0] <= 0.001) && status < SCARA_ROD_STATUS_OFF_MODEL) status = SCARA_ROD_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = scara_rod_workcell_distribute_limit;
@@ -9771,7 +9771,7 @@ int scara_rod_workcell_control_eval(const scara_rod_workcell_control_in* in, sca
   if (out->pivot_ratio[0] < 1e-12) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!scara_rod_finite(out, 62)) return scara_rod_workcell_control_refuse(in, out, work, SCARA_ROD_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= SCARA_ROD_NEAR_SINGULAR_THRESHOLD) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= SCARA_ROD_WORKCELL_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < SCARA_ROD_STATUS_NEAR_SINGULAR) status = SCARA_ROD_STATUS_NEAR_SINGULAR;
   if (!(out->loop_residual[0] <= 0.001) && status < SCARA_ROD_STATUS_OFF_MODEL) status = SCARA_ROD_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = scara_rod_workcell_control_limit;

@@ -21187,7 +21187,7 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 57)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_ENVIRONMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21273,7 +21273,7 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 92)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21347,7 +21347,7 @@ int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_c
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 10)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_FILTER_MEASURES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21425,7 +21425,7 @@ int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinat
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 18)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   return status;
 }
@@ -21565,7 +21565,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 27)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_FORCE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_force_control_limit;
     int k, clipped = 0;
@@ -21577,7 +21577,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_force_control_clip_safe(out);
@@ -21728,7 +21728,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 28)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_MOTION_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_motion_control_limit;
     int k, clipped = 0;
@@ -21740,7 +21740,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_motion_control_clip_safe(out);
@@ -21906,7 +21906,7 @@ int ur5_crank_tick_003_force_eval(const ur5_crank_tick_003_force_in* in, ur5_cra
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 53)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_TICK_003_FORCE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_tick_003_force_limit;
@@ -21919,7 +21919,7 @@ int ur5_crank_tick_003_force_eval(const ur5_crank_tick_003_force_in* in, ur5_cra
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_tick_003_force_clip_safe(out);
@@ -22094,7 +22094,7 @@ int ur5_crank_tick_003_motion_eval(const ur5_crank_tick_003_motion_in* in, ur5_c
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 54)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_TICK_003_MOTION_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_tick_003_motion_limit;
@@ -22107,7 +22107,7 @@ int ur5_crank_tick_003_motion_eval(const ur5_crank_tick_003_motion_in* in, ur5_c
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_tick_003_motion_clip_safe(out);

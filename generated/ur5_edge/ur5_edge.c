@@ -6321,7 +6321,7 @@ int ur5_edge_contact_eval(const ur5_edge_contact_in* in, ur5_edge_contact_out* o
   if (out->pivot_ratio[0] < 1e-12) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_edge_finite(out, 49)) { ur5_edge_contact_zero(out); return UR5_EDGE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_EDGE_NEAR_SINGULAR_THRESHOLD) && status < UR5_EDGE_STATUS_NEAR_SINGULAR) status = UR5_EDGE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_EDGE_CONTACT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_EDGE_STATUS_NEAR_SINGULAR) status = UR5_EDGE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -6451,7 +6451,7 @@ int ur5_edge_decoupled_control_eval(const ur5_edge_decoupled_control_in* in, ur5
   if (out->pivot_ratio[0] < 1e-12) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_edge_finite(out, 74)) return ur5_edge_decoupled_control_refuse(in, out, work, UR5_EDGE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_EDGE_NEAR_SINGULAR_THRESHOLD) && status < UR5_EDGE_STATUS_NEAR_SINGULAR) status = UR5_EDGE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_EDGE_DECOUPLED_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_EDGE_STATUS_NEAR_SINGULAR) status = UR5_EDGE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_edge_decoupled_control_limit;
     int k, clipped = 0;

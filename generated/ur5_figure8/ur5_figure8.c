@@ -12107,7 +12107,7 @@ int ur5_figure8_surface_coordinates_eval(const ur5_figure8_surface_coordinates_i
   if (out->pivot_ratio[0] < 1e-12) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_figure8_finite(out, 18)) { ur5_figure8_surface_coordinates_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_SURFACE_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_FIGURE8_STATUS_OFF_MODEL) status = UR5_FIGURE8_STATUS_OFF_MODEL;
   return status;
 }
@@ -12183,7 +12183,7 @@ int ur5_figure8_surface_dynamics_eval(const ur5_figure8_surface_dynamics_in* in,
   if (out->pivot_ratio[0] < 1e-12) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_figure8_finite(out, 43)) { ur5_figure8_surface_dynamics_zero(out); return UR5_FIGURE8_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -12318,7 +12318,7 @@ int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_fig
   if (out->pivot_ratio[0] < 1e-12) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_figure8_finite(out, 38)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_FIGURE8_STATUS_OFF_MODEL) status = UR5_FIGURE8_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_figure8_cole_control_limit;
@@ -12331,7 +12331,7 @@ int ur5_figure8_cole_control_eval(const ur5_figure8_cole_control_in* in, ur5_fig
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_figure8_cole_control_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);
     if (clipped && status < UR5_FIGURE8_STATUS_SATURATED) status = UR5_FIGURE8_STATUS_SATURATED;
   }
   ur5_figure8_cole_control_clip_safe(out);
@@ -12471,7 +12471,7 @@ int ur5_figure8_tick_001_eval(const ur5_figure8_tick_001_in* in, ur5_figure8_tic
   if (out->pivot_ratio[0] < 1e-12) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_figure8_finite(out, 44)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_FIGURE8_TICK_001_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_FIGURE8_STATUS_NEAR_SINGULAR) status = UR5_FIGURE8_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_FIGURE8_STATUS_OFF_MODEL) status = UR5_FIGURE8_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_figure8_tick_001_limit;
@@ -12484,7 +12484,7 @@ int ur5_figure8_tick_001_eval(const ur5_figure8_tick_001_in* in, ur5_figure8_tic
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_figure8_tick_001_refuse(in, out, work, UR5_FIGURE8_STATUS_SINGULAR);
     if (clipped && status < UR5_FIGURE8_STATUS_SATURATED) status = UR5_FIGURE8_STATUS_SATURATED;
   }
   ur5_figure8_tick_001_clip_safe(out);

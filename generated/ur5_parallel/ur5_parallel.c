@@ -10173,7 +10173,7 @@ static int casadi_f8(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a046=(a046+a061);
   if (hg_res9) hg_res9[2]=a046;
   a046=hg_arg7[3];
-  a061=9.9999999999999995e-07;
+  a061=1.0000000000000000e-03;
   a022=6.6600000000000001e-03;
   a063=1.5107400000000000e-02;
   a051=2.5742858747515007e-01;
@@ -25291,7 +25291,7 @@ int ur5_parallel_task_space_dynamics_eval(const ur5_parallel_task_space_dynamics
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 49)) { ur5_parallel_task_space_dynamics_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_TASK_SPACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -25358,7 +25358,7 @@ int ur5_parallel_task_space_regressor_eval(const ur5_parallel_task_space_regress
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 91)) { ur5_parallel_task_space_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_TASK_SPACE_REGRESSOR_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -25421,7 +25421,7 @@ int ur5_parallel_gravity_regressor_eval(const ur5_parallel_gravity_regressor_in*
   if (out->pivot_ratio[0] < 1e-12) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 73)) { ur5_parallel_gravity_regressor_zero(out); return UR5_PARALLEL_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_GRAVITY_REGRESSOR_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -25560,7 +25560,7 @@ int ur5_parallel_parallel_inverse_dynamics_eval(const ur5_parallel_parallel_inve
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 26)) return ur5_parallel_parallel_inverse_dynamics_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_PARALLEL_INVERSE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_inverse_dynamics_limit;
     int k, clipped = 0;
@@ -25709,7 +25709,7 @@ int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 31)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_PARALLEL_PASSIVITY_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_passivity_limit;
     int k, clipped = 0;
@@ -25721,7 +25721,7 @@ int ur5_parallel_parallel_passivity_eval(const ur5_parallel_parallel_passivity_i
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_parallel_parallel_passivity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);
     if (clipped && status < UR5_PARALLEL_STATUS_SATURATED) status = UR5_PARALLEL_STATUS_SATURATED;
   }
   ur5_parallel_parallel_passivity_clip_safe(out);
@@ -25863,7 +25863,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_pa
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 91)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_PARALLEL_PASSIVITY_ADAPTIVE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_passivity_adaptive_limit;
     int k, clipped = 0;
@@ -25875,7 +25875,7 @@ int ur5_parallel_parallel_passivity_adaptive_eval(const ur5_parallel_parallel_pa
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_parallel_parallel_passivity_adaptive_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);
     if (clipped && status < UR5_PARALLEL_STATUS_SATURATED) status = UR5_PARALLEL_STATUS_SATURATED;
   }
   ur5_parallel_parallel_passivity_adaptive_clip_safe(out);
@@ -26007,7 +26007,7 @@ int ur5_parallel_parallel_pid_eval(const ur5_parallel_parallel_pid_in* in, ur5_p
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 22)) return ur5_parallel_parallel_pid_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_PARALLEL_PID_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_pid_limit;
     int k, clipped = 0;
@@ -26155,7 +26155,7 @@ int ur5_parallel_parallel_pid_adaptive_gravity_eval(const ur5_parallel_parallel_
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 34)) return ur5_parallel_parallel_pid_adaptive_gravity_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_PARALLEL_PID_ADAPTIVE_GRAVITY_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_pid_adaptive_gravity_limit;
     int k, clipped = 0;
@@ -26310,7 +26310,7 @@ int ur5_parallel_parallel_output_feedback_eval(const ur5_parallel_parallel_outpu
   if (out->pivot_ratio[0] < 1e-12) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_parallel_finite(out, 33)) return ur5_parallel_parallel_output_feedback_refuse(in, out, work, UR5_PARALLEL_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_PARALLEL_PARALLEL_OUTPUT_FEEDBACK_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_PARALLEL_STATUS_NEAR_SINGULAR) status = UR5_PARALLEL_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_parallel_parallel_output_feedback_limit;
     int k, clipped = 0;

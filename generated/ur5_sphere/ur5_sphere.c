@@ -12796,7 +12796,7 @@ int ur5_sphere_surface_coordinates_eval(const ur5_sphere_surface_coordinates_in*
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_finite(out, 14)) { ur5_sphere_surface_coordinates_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_STATUS_OFF_MODEL) status = UR5_SPHERE_STATUS_OFF_MODEL;
   return status;
 }
@@ -12872,7 +12872,7 @@ int ur5_sphere_surface_dynamics_eval(const ur5_sphere_surface_dynamics_in* in, u
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_finite(out, 31)) { ur5_sphere_surface_dynamics_zero(out); return UR5_SPHERE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -13009,7 +13009,7 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_finite(out, 39)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_STATUS_OFF_MODEL) status = UR5_SPHERE_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_sphere_cole_control_limit;
@@ -13022,7 +13022,7 @@ int ur5_sphere_cole_control_eval(const ur5_sphere_cole_control_in* in, ur5_spher
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_sphere_cole_control_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_STATUS_SATURATED) status = UR5_SPHERE_STATUS_SATURATED;
   }
   ur5_sphere_cole_control_clip_safe(out);
@@ -13164,7 +13164,7 @@ int ur5_sphere_tick_001_eval(const ur5_sphere_tick_001_in* in, ur5_sphere_tick_0
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_finite(out, 45)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_TICK_001_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_STATUS_OFF_MODEL) status = UR5_SPHERE_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_sphere_tick_001_limit;
@@ -13177,7 +13177,7 @@ int ur5_sphere_tick_001_eval(const ur5_sphere_tick_001_in* in, ur5_sphere_tick_0
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_sphere_tick_001_refuse(in, out, work, UR5_SPHERE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_STATUS_SATURATED) status = UR5_SPHERE_STATUS_SATURATED;
   }
   ur5_sphere_tick_001_clip_safe(out);

@@ -40,7 +40,7 @@
  * degraded, the outputs kept): see UR5_SPHERE_STATUS_* below. A refusal takes precedence over a
  * degraded code; among degraded codes the largest wins (MARGIN_NOT_REACHED > OFF_MODEL >
  * SATURATED > NEAR_SINGULAR > NOT_CONVERGED); each condition stays readable from its output
- * (pivot_ratio against UR5_SPHERE_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
+ * (pivot_ratio against its function's <FN>_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD, tau against tau_unsaturated,
  * converged, a residual against its tolerance, a margin against 0).
  * Inputs: entries below UR5_SPHERE_TINY_INPUT in magnitude are read as 0 (in a copy in the
  * workspace, after the finite check and before every other check), so that a subnormal input
@@ -72,11 +72,11 @@
  *   condition          output, else INVALID_INPUT: the scalar output is > 0 (a precondition the kernel evaluates on the inputs holds, e.g. N^T T = 0 or a gain inside its derived region; NaN is not)
  *   pivot              output, else SINGULAR: the scalar output is not < 1e-12 (the smallest Cholesky pivot over the largest diagonal entry; NaN, from an overflow, is the finite check's)
  *   finite_output      output, else NONFINITE_OUTPUT: every entry of every output is finite
- *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= 1e-06; else the outputs are kept (degraded)
+ *   near_singular      output, else NEAR_SINGULAR: the pivot output is >= its near_singular_threshold (1e-06 for a law whose torque grows like pivot_ratio^-1/2, 0.001 like pivot_ratio^-1: the amplification 1000.0 either way, the port's amplification_exponent); else the outputs are kept (degraded)
  *   converged          output, else NOT_CONVERGED: the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the outputs are kept (degraded)
  *   residual           output, else OFF_MODEL: the scalar output is <= the port's tolerance (a residual of the measured state against the model); else the outputs are kept (degraded)
  *   margin             output, else MARGIN_NOT_REACHED: the scalar output is >= 0 (a requested margin was met); else the outputs are kept (degraded)
- *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below 1e-06: a near-singular law beyond the limits is refused (SINGULAR). A task with no finite effort limit (none in the URDF, none given, no rate limit) never clips: never SATURATED, no near-singular refusal (any law between the two thresholds returns NEAR_SINGULAR) and no anti-windup (force integrals and adaptive estimates are held only against finite limits)
+ *   saturate           output, else SATURATED: each entry within its effort limit (and, with a torque_rate_limit, within rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, the outputs kept (degraded), unless the pivot ratio is below its near_singular_threshold: a near-singular law beyond the limits is refused (SINGULAR). A task with no finite effort limit (none in the URDF, none given, no rate limit) never clips: never SATURATED, no near-singular refusal (any law between the two thresholds returns NEAR_SINGULAR) and no anti-windup (force integrals and adaptive estimates are held only against finite limits)
  */
 
 #include <stddef.h>
@@ -104,10 +104,10 @@ extern "C" {
 #define UR5_SPHERE_STATUS_NONFINITE_INPUT (-2)  /* an input holds NaN or Inf; outputs are zero */
 #define UR5_SPHERE_STATUS_NONFINITE_OUTPUT (-3)  /* the result is not finite (singular configuration?); outputs are zero */
 #define UR5_SPHERE_STATUS_EVAL_FAILED (-4)  /* the CasADi kernel returned an error; outputs are zero (never returned by the SX kernels generated here, whose only return is 0: kept for kernels that can fail) */
-#define UR5_SPHERE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input), or below 1e-06 with a torque command beyond its limits; outputs are zero */
+#define UR5_SPHERE_STATUS_SINGULAR (-5)  /* the pivot ratio (smallest Cholesky pivot over the largest diagonal entry) is below 1e-12 (singular configuration or ill-conditioned input), or below the function's near-singular threshold (1e-06; 0.001 for a law whose torque grows like 1 / pivot_ratio) with a torque command beyond its limits; outputs are zero */
 #define UR5_SPHERE_STATUS_INVALID_INPUT (-6)  /* an input fails its declared check (symmetric, positive, nonnegative, within its range, (semi-)definite, unit (cos, sin) pairs in q) or a precondition the kernel evaluates (a 'condition' output) does not hold; outputs are zero */
 #define UR5_SPHERE_STATUS_NOT_CONVERGED (1)  /* degraded: the fixed-iteration solve did not reach its tolerance; outputs are the last iterate, finite, and usable with care */
-#define UR5_SPHERE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below 1e-06 (near a singular configuration); outputs kept, ill-conditioned: use with care (a torque command beyond its limits there is refused: SINGULAR) */
+#define UR5_SPHERE_STATUS_NEAR_SINGULAR (2)  /* degraded: the pivot ratio is below the function's near-singular threshold (1e-06; 0.001 for a law whose torque grows like 1 / pivot_ratio: the amplification 1e3 at either) (near a singular configuration); outputs kept, ill-conditioned: use with care (a torque command beyond its limits there is refused: SINGULAR) */
 #define UR5_SPHERE_STATUS_SATURATED (3)  /* degraded: a torque command was clipped to its effort (or rate) limit; outputs kept, the law's value in <port>_unsaturated */
 #define UR5_SPHERE_STATUS_OFF_MODEL (4)  /* degraded: a residual of the measured state against the task's model (off its surface, off its plane) is above its tolerance; outputs kept, the residual in its output */
 #define UR5_SPHERE_STATUS_MARGIN_NOT_REACHED (5)  /* degraded: a requested margin (e.g. the friction margin of a grasp) could not be met; outputs kept, the shortfall in its margin output */
@@ -328,6 +328,11 @@ size_t ur5_sphere_surface_sizeof(int which);
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_X_LEN 6
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_RESIDUAL_LEN 1
 #define UR5_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_LEN 1
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 0.001  /* single precision */
+#else
+#define UR5_SPHERE_SURFACE_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 1e-06  /* below: NEAR_SINGULAR (amplification exponent 0.5: pivot_ratio^-0.5 = 1e3 here) */
+#endif
 typedef struct {
   casadi_real q[UR5_SPHERE_SURFACE_COORDINATES_IN_Q_LEN];
   casadi_real q_dot[UR5_SPHERE_SURFACE_COORDINATES_IN_Q_DOT_LEN];
@@ -400,6 +405,11 @@ size_t ur5_sphere_surface_coordinates_sizeof(int which);
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_U_DDOT_LEN 3
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_LAMBDA_LEN 3
 #define UR5_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_LEN 1
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 0.001  /* single precision */
+#else
+#define UR5_SPHERE_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 1e-06  /* below: NEAR_SINGULAR (amplification exponent 0.5: pivot_ratio^-0.5 = 1e3 here) */
+#endif
 typedef struct {
   casadi_real q[UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_LEN];
   casadi_real q_dot[UR5_SPHERE_SURFACE_DYNAMICS_IN_Q_DOT_LEN];
@@ -523,6 +533,11 @@ size_t ur5_sphere_surface_dynamics_sizeof(int which);
 #define UR5_SPHERE_COLE_CONTROL_OUT_Z_NEXT_LEN 3
 #define UR5_SPHERE_COLE_CONTROL_OUT_RESIDUAL_LEN 1
 #define UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_LEN 1
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 0.001  /* single precision */
+#else
+#define UR5_SPHERE_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 0.001  /* below: NEAR_SINGULAR (amplification exponent 1.0: pivot_ratio^-1.0 = 1e3 here) */
+#endif
 #define UR5_SPHERE_COLE_CONTROL_OUT_LAMBDA_D_UNILATERAL_LEN 1
 typedef struct {
   casadi_real q[UR5_SPHERE_COLE_CONTROL_IN_Q_LEN];
@@ -663,6 +678,11 @@ size_t ur5_sphere_cole_control_sizeof(int which);
 #define UR5_SPHERE_TICK_001_OUT_Z_NEXT_LEN 3
 #define UR5_SPHERE_TICK_001_OUT_RESIDUAL_LEN 1
 #define UR5_SPHERE_TICK_001_OUT_PIVOT_RATIO_LEN 1
+#ifdef HYBRIDGEN_SINGLE_PRECISION
+#define UR5_SPHERE_TICK_001_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 0.001  /* single precision */
+#else
+#define UR5_SPHERE_TICK_001_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD 0.001  /* below: NEAR_SINGULAR (amplification exponent 1.0: pivot_ratio^-1.0 = 1e3 here) */
+#endif
 #define UR5_SPHERE_TICK_001_OUT_LAMBDA_D_UNILATERAL_LEN 1
 #define UR5_SPHERE_TICK_001_OUT_X_LEN 6
 typedef struct {

@@ -9171,7 +9171,7 @@ int ur5_sphere_numeric_surface_eval(const ur5_sphere_numeric_surface_in* in, ur5
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_numeric_finite(out, 49)) { ur5_sphere_numeric_surface_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NUMERIC_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NUMERIC_SURFACE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -9246,7 +9246,7 @@ int ur5_sphere_numeric_surface_dynamics_eval(const ur5_sphere_numeric_surface_dy
   if (out->pivot_ratio[0] < 1e-12) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_numeric_finite(out, 31)) { ur5_sphere_numeric_surface_dynamics_zero(out); return UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NUMERIC_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NUMERIC_SURFACE_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -9380,7 +9380,7 @@ int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_sphere_numeric_finite(out, 38)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NUMERIC_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPHERE_NUMERIC_COLE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR) status = UR5_SPHERE_NUMERIC_STATUS_NEAR_SINGULAR;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPHERE_NUMERIC_STATUS_OFF_MODEL) status = UR5_SPHERE_NUMERIC_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_sphere_numeric_cole_control_limit;
@@ -9393,7 +9393,7 @@ int ur5_sphere_numeric_cole_control_eval(const ur5_sphere_numeric_cole_control_i
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_sphere_numeric_cole_control_refuse(in, out, work, UR5_SPHERE_NUMERIC_STATUS_SINGULAR);
     if (clipped && status < UR5_SPHERE_NUMERIC_STATUS_SATURATED) status = UR5_SPHERE_NUMERIC_STATUS_SATURATED;
   }
   ur5_sphere_numeric_cole_control_clip_safe(out);

@@ -19523,7 +19523,7 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 57)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_ENVIRONMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -19609,7 +19609,7 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 92)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -19683,7 +19683,7 @@ int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 10)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_FILTER_MEASURES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -19761,7 +19761,7 @@ int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environ
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 20)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
   return status;
 }
@@ -19901,7 +19901,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 29)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_FORCE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_spring_plate_force_control_limit;
     int k, clipped = 0;
@@ -19913,7 +19913,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_force_control_clip_safe(out);
@@ -20064,7 +20064,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 30)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_MOTION_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_spring_plate_motion_control_limit;
     int k, clipped = 0;
@@ -20076,7 +20076,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_motion_control_clip_safe(out);
@@ -20242,7 +20242,7 @@ int ur5_spring_plate_tick_003_force_eval(const ur5_spring_plate_tick_003_force_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 57)) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_TICK_003_FORCE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_spring_plate_tick_003_force_limit;
@@ -20255,7 +20255,7 @@ int ur5_spring_plate_tick_003_force_eval(const ur5_spring_plate_tick_003_force_i
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_tick_003_force_clip_safe(out);
@@ -20430,7 +20430,7 @@ int ur5_spring_plate_tick_003_motion_eval(const ur5_spring_plate_tick_003_motion
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 58)) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_TICK_003_MOTION_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_spring_plate_tick_003_motion_limit;
@@ -20443,7 +20443,7 @@ int ur5_spring_plate_tick_003_motion_eval(const ur5_spring_plate_tick_003_motion
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_tick_003_motion_clip_safe(out);

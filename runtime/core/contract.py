@@ -11,8 +11,9 @@ import it without the derivation stack.
 Status codes: 0 success; negative: refused, every output zero except ``tau_safe`` (below);
 positive: usable but degraded (the outputs are kept, finite, and a documented limit acted):
 +1 NOT_CONVERGED (a fixed-iteration solve did not reach its tolerance; the outputs are its last
-iterate), +2 NEAR_SINGULAR (the scale-aware pivot ratio is below NEAR_SINGULAR_THRESHOLD but
-not below SINGULAR_THRESHOLD: the outputs are the law's, ill-conditioned; a torque command the
+iterate), +2 NEAR_SINGULAR (the scale-aware pivot ratio is below the function's
+near_singular_threshold(p), NEAR_SINGULAR_THRESHOLD for p = 1/2, but not below
+SINGULAR_THRESHOLD: the outputs are the law's, ill-conditioned; a torque command the
 wrapper would clip there is refused, SINGULAR), +3 SATURATED (a torque command was clipped to
 its effort or rate limit; the law's value is in ``<port>_unsaturated``), +4 OFF_MODEL (a
 residual of the measured state against the task's model is above its tolerance: the arm off its
@@ -74,6 +75,29 @@ degraded NEAR_SINGULAR, outputs kept: the torque amplification grows like 1/sqrt
 marks a thousandfold (to millionfold) amplification over a well-conditioned state; a torque
 command the wrapper would clip below it is refused (SINGULAR); the committed scenarios stay
 above it (docs/safety.md gives each one's minimum)."""
+AMPLIFICATION_BOUND = 1e3
+"""Largest torque amplification over a well-conditioned state that a call accepts without a
+degraded code: a law whose |tau| grows like pivot_ratio^-p near a singularity (its
+``amplification_exponent`` p, in the manifest per pivot output) returns NEAR_SINGULAR below
+``near_singular_threshold(p)`` = AMPLIFICATION_BOUND^(-1/p), where the amplification reaches
+1e3, and a torque it would clip there is refused. p = 1/2 (000's laws, the ticks, 004, the hand,
+the workcell, 002's inverse dynamics): 1e-6, NEAR_SINGULAR_THRESHOLD; p = 1 (the laws that
+invert J twice: 001's cole_control and tick_001 and 003's laws on a 6-joint arm, 002's
+passivity laws): 1e-3. Measured p: tests/safety_probe.py --exponents (docs/safety.md)."""
+
+
+def near_singular_threshold(exponent: float) -> float:
+    """The pivot ratio where a law with |tau| ~ pivot_ratio^-exponent reaches AMPLIFICATION_BOUND
+    (3 significant digits: 1e-06 for 1/2, 0.001 for 1)."""
+    return float(f"{AMPLIFICATION_BOUND ** (-1.0 / exponent):.3g}")
+
+
+def near_singular_threshold_single(exponent: float) -> float:
+    """The same in the single-precision build: not below NEAR_SINGULAR_THRESHOLD_SINGLE (float's
+    rounding)."""
+    return max(near_singular_threshold(exponent), NEAR_SINGULAR_THRESHOLD_SINGLE)
+
+
 PIVOT_FLOOR = 1e-300
 """Pivots are clamped to this positive value inside the factorisations, so that the outputs
 stay finite while the guard decides."""
@@ -146,9 +170,10 @@ STATUSES: tuple[Status, ...] = (
                               "is 0: kept for kernels that can fail)"),
     Status(-5, "SINGULAR", f"the pivot ratio (smallest Cholesky pivot over the largest "
                            f"diagonal entry) is below {SINGULAR_THRESHOLD!r} (singular "
-                           "configuration or ill-conditioned input), or below "
-                           f"{NEAR_SINGULAR_THRESHOLD!r} with a torque command beyond its "
-                           "limits; outputs are zero"),
+                           "configuration or ill-conditioned input), or below the "
+                           f"function's near-singular threshold ({NEAR_SINGULAR_THRESHOLD!r}; "
+                           "0.001 for a law whose torque grows like 1 / pivot_ratio) with a "
+                           "torque command beyond its limits; outputs are zero"),
     Status(-6, "INVALID_INPUT", "an input fails its declared check (symmetric, positive, "
                                 "nonnegative, within its range, (semi-)definite, unit (cos, "
                                 "sin) pairs in q) or a precondition the kernel evaluates (a "
@@ -156,8 +181,10 @@ STATUSES: tuple[Status, ...] = (
     Status(1, "NOT_CONVERGED", "degraded: the fixed-iteration solve did not reach its "
                                "tolerance; outputs are the last iterate, finite, and usable "
                                "with care"),
-    Status(2, "NEAR_SINGULAR", f"degraded: the pivot ratio is below "
-                               f"{NEAR_SINGULAR_THRESHOLD!r} (near a singular configuration); "
+    Status(2, "NEAR_SINGULAR", f"degraded: the pivot ratio is below the function's "
+                               f"near-singular threshold ({NEAR_SINGULAR_THRESHOLD!r}; 0.001 "
+                               "for a law whose torque grows like 1 / pivot_ratio: the "
+                               "amplification 1e3 at either) (near a singular configuration); "
                                "outputs kept, ill-conditioned: use with care (a torque "
                                "command beyond its limits there is refused: SINGULAR)"),
     Status(3, "SATURATED", "degraded: a torque command was clipped to its effort (or rate) "
@@ -219,8 +246,10 @@ CHECKS: tuple[Check, ...] = (
     Check("finite_output", "output", "NONFINITE_OUTPUT", "every entry of every output is "
                                                          "finite"),
     Check("near_singular", "output", "NEAR_SINGULAR",
-          f"the pivot output is >= {NEAR_SINGULAR_THRESHOLD!r}; else the outputs are kept "
-          "(degraded)"),
+          f"the pivot output is >= its near_singular_threshold ({NEAR_SINGULAR_THRESHOLD!r} "
+          "for a law whose torque grows like pivot_ratio^-1/2, 0.001 like pivot_ratio^-1: "
+          f"the amplification {AMPLIFICATION_BOUND!r} either way, the port's "
+          "amplification_exponent); else the outputs are kept (degraded)"),
     Check("converged", "output", "NOT_CONVERGED",
           "the scalar output is 1 (the fixed-iteration solve reached its tolerance); else the "
           "outputs are kept (degraded)"),
@@ -233,8 +262,8 @@ CHECKS: tuple[Check, ...] = (
     Check("saturate", "output", "SATURATED",
           "each entry within its effort limit (and, with a torque_rate_limit, within "
           "rate * dt of tau_prev); else clipped there, the law's value in <port>_unsaturated, "
-          "the outputs kept (degraded), unless the pivot ratio is below "
-          f"{NEAR_SINGULAR_THRESHOLD!r}: a near-singular law beyond the limits is refused "
+          "the outputs kept (degraded), unless the pivot ratio is below its "
+          "near_singular_threshold: a near-singular law beyond the limits is refused "
           "(SINGULAR). A task with no finite effort limit (none in the URDF, none given, no "
           "rate limit) never clips: never SATURATED, no near-singular refusal (any law between "
           "the two thresholds returns NEAR_SINGULAR) and no anti-windup (force integrals and "
@@ -259,6 +288,7 @@ def manifest_entry() -> dict[str, object]:
         "tolerances": {"pivot_threshold": PIVOT_THRESHOLD, "pivot_floor": PIVOT_FLOOR,
                        "singular_threshold": SINGULAR_THRESHOLD,
                        "near_singular_threshold": NEAR_SINGULAR_THRESHOLD,
+                       "amplification_bound": AMPLIFICATION_BOUND,
                        "unit_norm_tolerance": UNIT_NORM_TOLERANCE,
                        "symmetry_tolerance": SYMMETRY_TOLERANCE,
                        "psd_tolerance": PSD_TOLERANCE, "dt_range": list(DT_RANGE),
@@ -279,12 +309,13 @@ def manifest_entry() -> dict[str, object]:
 
 
 __all__ = [
-    "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN", "NEAR_SINGULAR_THRESHOLD",
+    "AMPLIFICATION_BOUND", "CHECKS", "CHECK_BY_NAME", "DT_RANGE", "EULER_PITCH_MARGIN",
+    "NEAR_SINGULAR_THRESHOLD",
     "NEAR_SINGULAR_THRESHOLD_SINGLE",
     "ORTHOGONALITY_TOLERANCE", "PSD_TOLERANCE", "RESIDUAL_TOLERANCE", "PIVOT_FLOOR",
     "ROTATION_ERROR_MARGIN",
     "PIVOT_FLOOR_SINGLE", "PIVOT_THRESHOLD", "TINY_INPUT_SINGLE", "ORTHOGONALITY_TOLERANCE_SINGLE",
     "PORT_CHECKS", "SINGULAR_THRESHOLD", "STATUSES", "UNIT_NORM_TOLERANCE",
     "STATUS_BY_CODE", "STATUS_BY_LABEL", "SYMMETRY_TOLERANCE", "TINY_INPUT", "Check", "Status",
-    "manifest_entry",
+    "manifest_entry", "near_singular_threshold", "near_singular_threshold_single",
 ]
