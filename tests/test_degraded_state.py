@@ -347,7 +347,8 @@ TWICE_INVERTED = [("ur5_parallel", "parallel_passivity"), ("panda_parallel", "pa
                   ("ur5_figure8", "cole_control"), ("ur5_crank", "force_control")]
 
 
-@pytest.mark.parametrize(("task", "fn_name"), TWICE_INVERTED, ids=".".join)
+@pytest.mark.parametrize(("task", "fn_name"), TWICE_INVERTED,
+                         ids=[".".join(c) for c in TWICE_INVERTED])
 def test_a_one_over_ratio_law_is_degraded_at_its_own_threshold(task, fn_name):
     """A law whose torque grows like 1/ratio reaches a thousandfold amplification at ratio 1e-3,
     not 1e-6: its NEAR_SINGULAR threshold is 1e-3 (contract.near_singular_threshold(1)), so
