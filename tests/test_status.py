@@ -123,9 +123,11 @@ def library(task: str) -> ctypes.CDLL:
 
 def near_threshold(task: str, fn: str) -> float:
     """The function's NEAR_SINGULAR threshold: its pivot output's (contract.
-    near_singular_threshold of the law's amplification exponent)."""
-    return next(p["near_singular_threshold"] for p in MANIFESTS[task]["functions"][fn]["outputs"]
-                if "pivot" in p["checks"])
+    near_singular_threshold of the law's amplification exponent); the contract's
+    NEAR_SINGULAR_THRESHOLD for a function without one."""
+    return next((p["near_singular_threshold"] for p in MANIFESTS[task]["functions"][fn]["outputs"]
+                 if "pivot" in p["checks"]),
+                MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"])
 
 
 def function(task: str, fn: str) -> GeneratedFunction:
@@ -851,9 +853,14 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         if fn_name in GAUSS_NEWTON_FIT and _fit_is_linear(task):
-            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque
-            allowed = [CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque, or
+            # be near-singular below its own threshold (1e-3 for a 1/ratio law on the UR5)
+            allowed = [CODE["OK"], CODE["NEAR_SINGULAR"]] + (
+                [CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
             assert np.isin(status, allowed).all(), status
+            pivot = next(p for p in fn.outputs if "pivot" in p.checks)
+            near = out[status == CODE["NEAR_SINGULAR"], pivot.offset]
+            assert (near < near_threshold(task, fn_name)).all(), near
             continue
         # a larger degraded code the function can return (SATURATED: the fused ticks' torque)
         # wins over NOT_CONVERGED (the contract's degraded_order); the flag stays 0 under it
