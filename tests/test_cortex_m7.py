@@ -34,7 +34,8 @@ RECORDS = 8
 # crank), 004 (the push), 001's hand (Theorem 4).
 SLICE = [("panda_rod", "tick_000"), ("ur5_sphere", "tick_001"), ("ur5_crank", "tick_003_motion"),
          ("panda_push", "tick_004"), ("hand_pen", "hand_control")]
-SINGLE = [("ur5_sphere", "tick_001"), ("panda_rod", "tick_000"), ("panda_push", "tick_004")]
+SINGLE = [("ur5_sphere", "tick_001"), ("panda_rod", "tick_000"), ("panda_push", "tick_004"),
+          ("ur5_crank", "tick_003_motion")]
 STACK_SIZE = 0x4000  # examples/cortex_m7/mps2_an500.ld
 
 
@@ -71,6 +72,26 @@ def test_fused_ticks_come_from_the_manifests():
         *m7.fused_ticks(functions), "tick_new"]
     assert m7.fused_ticks({**functions, "tick_staged": dict(new, inputs=[
         *new["inputs"], {"name": "N"}])}) == m7.fused_ticks(functions)  # N: contact's
+
+
+@pytest.mark.parametrize("tick", ["tick_003_force", "tick_003_motion"])
+def test_crank_records_lie_on_the_crank(tick):
+    """The crank's records put the hand on the crank's circle at the handle's yaw (003 (1):
+    the task's constraint), so that its fit converges and the M7 check compares settled
+    outputs: with uniform q 245 of 256 records (tick_003_force) were not converged, 8 of 8
+    here."""
+    fn, pool = m7.draw("ur5_crank", tick, RECORDS, 5)
+    task = m7._bench_run().load_task(ROOT / "tasks" / "ur5_crank.toml")
+    model, frame = task.robot.model, task.robot.model.getFrameId(task.robot.frame)
+    data = model.createData()
+    for values in pool:
+        out = fn(**values)
+        assert out["converged"][0] == 1 and out["residual"][0] < 1e-9
+        m7.pin.framesForwardKinematics(model, data, values["q"])
+        hand = data.oMf[frame].translation
+        rho, cx, cy, cz = 0.12, 0.491033, 0.109216, 0.274708  # tasks/ur5_crank.toml
+        assert abs(m7.np.hypot(hand[0] - cx, hand[1] - cy) - rho) < 1e-9 and abs(
+            hand[2] - cz) < 1e-9
 
 
 @pytest.fixture(scope="module")
@@ -121,6 +142,35 @@ def test_tick_fits_a_microcontroller(results, key):
     work = m7.load(ROOT / "generated" / task)[tick]
     assert r["bytes"]["in"] == 8 * sum(p.size for p in work.inputs)
     assert r["bytes"]["out"] == 8 * sum(p.size for p in work.outputs)
+
+
+@needs_tools
+def test_single_precision_fit_converges_where_double_does(results):
+    """003's Gauss-Newton fit in float: its step tolerance is float's own (the manifest's
+    environment.gauss_newton_step_tolerance, from FLT_EPSILON and the crank's scale, 5.4e-5),
+    so a float fit converges on every record where double's does; with double's 1e-10 it
+    never did (NOT_CONVERGED on every record of the float 003 ticks)."""
+    r = results["ur5_crank", "tick_003_motion"]
+    s = r["single"]
+    settled = [k for k, (h, f_code) in enumerate(zip(s["host_converged"], s["status"],
+                                                       strict=True)) if h == 1 and f_code >= 0]
+    assert len(settled) >= RECORDS // 2
+    assert all(s["converged"][k] == 1 for k in settled), s["converged"]
+    assert all(s["status"][k] != 1 for k in settled), s["status"]
+
+
+@needs_tools
+@pytest.mark.parametrize("key", SLICE, ids=".".join)
+def test_measured_stack_is_within_the_bound_plus_the_libm_margin(results, key):
+    """The stack one call used on the M7 (newlib's libm frames included) is within the
+    target's -fstack-usage bound and the manifest's host stack_bytes, each plus the manifest's
+    libm_margin_bytes: the frames the bounds leave out (before, the M7 exceeded stack_bytes by
+    up to 64 B with nothing saying so)."""
+    r = results[key]
+    margin = m7.json.loads((ROOT / "generated" / key[0] / "manifest.json").read_text())[
+        "stack_usage"]["libm_margin_bytes"]
+    assert r["stack_measured"] <= r["stack_bound"] + margin
+    assert r["stack_measured"] <= r["stack_bound_host"] + margin
 
 
 @needs_tools

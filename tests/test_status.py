@@ -121,6 +121,15 @@ def library(task: str) -> ctypes.CDLL:
     return ctypes.CDLL(str(module(task).library_path))
 
 
+def near_threshold(task: str, fn: str) -> float:
+    """The function's NEAR_SINGULAR threshold: its pivot output's (contract.
+    near_singular_threshold of the law's amplification exponent); the contract's
+    NEAR_SINGULAR_THRESHOLD for a function without one."""
+    return next((p["near_singular_threshold"] for p in MANIFESTS[task]["functions"][fn]["outputs"]
+                 if "pivot" in p["checks"]),
+                MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"])
+
+
 def function(task: str, fn: str) -> GeneratedFunction:
     """Through ``.functions``, not ``module[fn]``: a status test is no reference check, so it
     must not count for tests/test_coverage.py (which would otherwise pass for every function
@@ -656,8 +665,7 @@ def test_singular_factorisation_is_refused(task, fn_name):
         status, _ = c_batch(task, fn, samples)
         assert np.isin(status, _accepted(fn)).all(), status
         ratio = {float(_kernel(task, fn_name)(**values)["pivot_ratio"]) for values in samples}
-        assert len(ratio) == 1 and ratio.pop() >= MANIFESTS[task]["contract"]["tolerances"][
-            "near_singular_threshold"]
+        assert len(ratio) == 1 and ratio.pop() >= near_threshold(task, fn_name)
         return
     if fn_name in GEOMETRIC_PIVOT:
         status, _ = c_batch(task, fn, valid_inputs(fn))
@@ -721,7 +729,7 @@ def test_near_singular_is_degraded_with_outputs_kept(task, fn_name):
     if _constant_pivot(task, fn_name):
         pytest.skip(f"{task}.{fn_name}: the pivot ratio depends on no input (no band to reach)")
     tolerances = MANIFESTS[task]["contract"]["tolerances"]
-    low, high = tolerances["singular_threshold"], tolerances["near_singular_threshold"]
+    low, high = tolerances["singular_threshold"], near_threshold(task, fn_name)
     base = valid_inputs(fn)[0]
     target = pivot_recipe(task, fn_name)(base)
 
@@ -851,11 +859,16 @@ def test_not_converged_is_reported_with_outputs_kept(task):
         samples = [NOT_CONVERGED_RECIPES[fn_name](values) for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
         if fn_name in GAUSS_NEWTON_FIT and _fit_is_linear(task):
-            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque,
-            # a random q is off the environment (OFF_MODEL)
-            allowed = ([CODE["OK"]] + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
+            # Gauss-Newton is exact in one step; a fused tick's law may saturate its torque, or
+            # be near-singular below its own threshold (1e-3 for a 1/ratio law on the UR5); a
+            # random q is off the environment (OFF_MODEL)
+            allowed = ([CODE["OK"], CODE["NEAR_SINGULAR"]]
+                       + ([CODE["SATURATED"]] if _has_saturate(fn.spec) else [])
                        + _degraded_by_state(fn.spec))
             assert np.isin(status, allowed).all(), status
+            pivot = next(p for p in fn.outputs if "pivot" in p.checks)
+            near = out[status == CODE["NEAR_SINGULAR"], pivot.offset]
+            assert (near < near_threshold(task, fn_name)).all(), near
             continue
         # a larger degraded code the function can return (SATURATED: the fused ticks' torque)
         # wins over NOT_CONVERGED (the contract's degraded_order); the flag stays 0 under it
@@ -975,7 +988,7 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         assert (status[~kernel_finite] < 0).all(), (port.name, status)
         # SINGULAR only where the kernel's pivot ratio is in or below the near-singular band
         # (q or u_d at 1e200 wraps to a rotation error near pi: the guard zeroes the pivot)
-        high = MANIFESTS[task]["contract"]["tolerances"]["near_singular_threshold"]
+        high = near_threshold(task, fn_name)
         assert (pivot[status == CODE["SINGULAR"]] < high).all(), (port.name, status, pivot)
         # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
         conditioned = [CODE["INVALID_INPUT"]] if any(

@@ -58,9 +58,11 @@ extern "C" {
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
+#define HYBRIDGEN_STEP_TOLERANCE 8.9e-06
 #else
 #define HYBRIDGEN_FLOOR 1e-300
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
+#define HYBRIDGEN_STEP_TOLERANCE 1e-10
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -6873,7 +6875,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a24=(a24+a56);
   a24=sqrt(a24);
   if (hg_res3) hg_res3[0]=a24;
-  a24=1.0000000000000000e-10;
+  a24=HYBRIDGEN_STEP_TOLERANCE;
   a56=0.;
   a31=casadi_fabs(a31);
   a31=casadi_fmax(a56,a31);
@@ -14875,7 +14877,7 @@ static int casadi_f7(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a022=(a022+a284);
   a022=sqrt(a022);
   if (hg_res9) hg_res9[0]=a022;
-  a022=1.0000000000000000e-10;
+  a022=HYBRIDGEN_STEP_TOLERANCE;
   a284=0.;
   a259=casadi_fabs(a259);
   a259=casadi_fmax(a284,a259);
@@ -16189,7 +16191,7 @@ int panda_rigid_plane_environment_eval(const panda_rigid_plane_environment_in* i
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 49)) { panda_rigid_plane_environment_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_ENVIRONMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16268,7 +16270,7 @@ int panda_rigid_plane_coupled_dynamics_eval(const panda_rigid_plane_coupled_dyna
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 91)) { panda_rigid_plane_coupled_dynamics_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16342,7 +16344,7 @@ int panda_rigid_plane_filter_measures_eval(const panda_rigid_plane_filter_measur
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 9)) { panda_rigid_plane_filter_measures_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_FILTER_MEASURES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -16420,7 +16422,7 @@ int panda_rigid_plane_environment_coordinates_eval(const panda_rigid_plane_envir
   if (out->pivot_ratio[0] < 1e-12) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 19)) { panda_rigid_plane_environment_coordinates_zero(out); return PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED) status = PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < PANDA_RIGID_PLANE_STATUS_OFF_MODEL) status = PANDA_RIGID_PLANE_STATUS_OFF_MODEL;
   return status;
@@ -16549,7 +16551,7 @@ int panda_rigid_plane_force_control_eval(const panda_rigid_plane_force_control_i
   if (out->pivot_ratio[0] < 1e-12) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 31)) return panda_rigid_plane_force_control_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_FORCE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = panda_rigid_plane_force_control_limit;
     int k, clipped = 0;
@@ -16715,7 +16717,7 @@ int panda_rigid_plane_tick_003_force_eval(const panda_rigid_plane_tick_003_force
   if (out->pivot_ratio[0] < 1e-12) return panda_rigid_plane_tick_003_force_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!panda_rigid_plane_finite(out, 57)) return panda_rigid_plane_tick_003_force_refuse(in, out, work, PANDA_RIGID_PLANE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= PANDA_RIGID_PLANE_TICK_003_FORCE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR) status = PANDA_RIGID_PLANE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED) status = PANDA_RIGID_PLANE_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < PANDA_RIGID_PLANE_STATUS_OFF_MODEL) status = PANDA_RIGID_PLANE_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */

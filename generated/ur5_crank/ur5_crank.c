@@ -58,9 +58,11 @@ extern "C" {
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
+#define HYBRIDGEN_STEP_TOLERANCE 5.4e-05
 #else
 #define HYBRIDGEN_FLOOR 1e-300
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
+#define HYBRIDGEN_STEP_TOLERANCE 1e-10
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -5824,7 +5826,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a44=(a44+a04);
   a44=sqrt(a44);
   if (hg_res3) hg_res3[0]=a44;
-  a44=1.0000000000000000e-10;
+  a44=HYBRIDGEN_STEP_TOLERANCE;
   a04=0.;
   a37=casadi_fabs(a37);
   a37=casadi_fmax(a04,a37);
@@ -15661,7 +15663,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a320);
   a029=sqrt(a029);
   if (hg_res12) hg_res12[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a046=casadi_fabs(a046);
   a046=casadi_fmax(a223,a046);
   a219=casadi_fabs(a219);
@@ -20164,7 +20166,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a029=(a029+a311);
   a029=sqrt(a029);
   if (hg_res12) hg_res12[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a311=0.;
   a046=casadi_fabs(a046);
   a046=casadi_fmax(a311,a046);
@@ -21600,7 +21602,7 @@ int ur5_crank_environment_eval(const ur5_crank_environment_in* in, ur5_crank_env
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 57)) { ur5_crank_environment_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_ENVIRONMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21686,7 +21688,7 @@ int ur5_crank_coupled_dynamics_eval(const ur5_crank_coupled_dynamics_in* in, ur5
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 92)) { ur5_crank_coupled_dynamics_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21760,7 +21762,7 @@ int ur5_crank_filter_measures_eval(const ur5_crank_filter_measures_in* in, ur5_c
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 10)) { ur5_crank_filter_measures_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_FILTER_MEASURES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -21838,7 +21840,7 @@ int ur5_crank_environment_coordinates_eval(const ur5_crank_environment_coordinat
   if (out->pivot_ratio[0] < 1e-12) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 18)) { ur5_crank_environment_coordinates_zero(out); return UR5_CRANK_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < UR5_CRANK_STATUS_OFF_MODEL) status = UR5_CRANK_STATUS_OFF_MODEL;
   return status;
@@ -21992,7 +21994,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 28)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_FORCE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_force_control_limit;
     int k, clipped = 0;
@@ -22004,7 +22006,7 @@ int ur5_crank_force_control_eval(const ur5_crank_force_control_in* in, ur5_crank
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_force_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_force_control_clip_safe(out);
@@ -22155,7 +22157,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 28)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_MOTION_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_crank_motion_control_limit;
     int k, clipped = 0;
@@ -22167,7 +22169,7 @@ int ur5_crank_motion_control_eval(const ur5_crank_motion_control_in* in, ur5_cra
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_motion_control_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_motion_control_clip_safe(out);
@@ -22346,7 +22348,7 @@ int ur5_crank_tick_003_force_eval(const ur5_crank_tick_003_force_in* in, ur5_cra
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 54)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_TICK_003_FORCE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < UR5_CRANK_STATUS_OFF_MODEL) status = UR5_CRANK_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -22360,7 +22362,7 @@ int ur5_crank_tick_003_force_eval(const ur5_crank_tick_003_force_in* in, ur5_cra
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_tick_003_force_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_tick_003_force_clip_safe(out);
@@ -22535,7 +22537,7 @@ int ur5_crank_tick_003_motion_eval(const ur5_crank_tick_003_motion_in* in, ur5_c
   if (out->pivot_ratio[0] < 1e-12) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_crank_finite(out, 54)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_CRANK_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_CRANK_TICK_003_MOTION_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_CRANK_STATUS_NEAR_SINGULAR) status = UR5_CRANK_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_CRANK_STATUS_NOT_CONVERGED) status = UR5_CRANK_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < UR5_CRANK_STATUS_OFF_MODEL) status = UR5_CRANK_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -22549,7 +22551,7 @@ int ur5_crank_tick_003_motion_eval(const ur5_crank_tick_003_motion_in* in, ur5_c
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_crank_tick_003_motion_refuse(in, out, work, UR5_CRANK_STATUS_SINGULAR);
     if (clipped && status < UR5_CRANK_STATUS_SATURATED) status = UR5_CRANK_STATUS_SATURATED;
   }
   ur5_crank_tick_003_motion_clip_safe(out);

@@ -58,9 +58,11 @@ extern "C" {
 #define hypot(...) hypotf(__VA_ARGS__)
 #define HYBRIDGEN_FLOOR 1e-30
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-05
+#define HYBRIDGEN_STEP_TOLERANCE 7.9e-06
 #else
 #define HYBRIDGEN_FLOOR 1e-300
 #define HYBRIDGEN_ORTHOGONALITY_TOLERANCE 1e-09
+#define HYBRIDGEN_STEP_TOLERANCE 1e-10
 #endif
 #ifndef casadi_real
 #define casadi_real double
@@ -5322,7 +5324,7 @@ static int casadi_f4(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a51=(a51+a17);
   a51=sqrt(a51);
   if (hg_res3) hg_res3[0]=a51;
-  a51=1.0000000000000000e-10;
+  a51=HYBRIDGEN_STEP_TOLERANCE;
   a17=0.;
   a26=casadi_fabs(a26);
   a26=casadi_fmax(a17,a26);
@@ -14502,7 +14504,7 @@ static int casadi_f9(const casadi_real** arg, casadi_real** res, casadi_int* iw,
   a029=(a029+a222);
   a029=sqrt(a029);
   if (hg_res12) hg_res12[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a297=casadi_fabs(a297);
   a297=casadi_fmax(a193,a297);
   a197=casadi_fabs(a197);
@@ -18593,7 +18595,7 @@ static int casadi_f11(const casadi_real** arg, casadi_real** res, casadi_int* iw
   a029=(a029+a266);
   a029=sqrt(a029);
   if (hg_res12) hg_res12[0]=a029;
-  a029=1.0000000000000000e-10;
+  a029=HYBRIDGEN_STEP_TOLERANCE;
   a266=0.;
   a198=casadi_fabs(a198);
   a198=casadi_fmax(a266,a198);
@@ -19912,7 +19914,7 @@ int ur5_spring_plate_environment_eval(const ur5_spring_plate_environment_in* in,
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 57)) { ur5_spring_plate_environment_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_ENVIRONMENT_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -19998,7 +20000,7 @@ int ur5_spring_plate_coupled_dynamics_eval(const ur5_spring_plate_coupled_dynami
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 92)) { ur5_spring_plate_coupled_dynamics_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_COUPLED_DYNAMICS_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -20072,7 +20074,7 @@ int ur5_spring_plate_filter_measures_eval(const ur5_spring_plate_filter_measures
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 10)) { ur5_spring_plate_filter_measures_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_FILTER_MEASURES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   return status;
 }
 
@@ -20150,7 +20152,7 @@ int ur5_spring_plate_environment_coordinates_eval(const ur5_spring_plate_environ
   if (out->pivot_ratio[0] < 1e-12) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_SINGULAR; }  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 20)) { ur5_spring_plate_environment_coordinates_zero(out); return UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT; }  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_ENVIRONMENT_COORDINATES_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPRING_PLATE_STATUS_OFF_MODEL) status = UR5_SPRING_PLATE_STATUS_OFF_MODEL;
   return status;
@@ -20304,7 +20306,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 30)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_FORCE_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_spring_plate_force_control_limit;
     int k, clipped = 0;
@@ -20316,7 +20318,7 @@ int ur5_spring_plate_force_control_eval(const ur5_spring_plate_force_control_in*
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_force_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_force_control_clip_safe(out);
@@ -20467,7 +20469,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 30)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_MOTION_CONTROL_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
     const casadi_real* limit = ur5_spring_plate_motion_control_limit;
     int k, clipped = 0;
@@ -20479,7 +20481,7 @@ int ur5_spring_plate_motion_control_eval(const ur5_spring_plate_motion_control_i
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_motion_control_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_motion_control_clip_safe(out);
@@ -20658,7 +20660,7 @@ int ur5_spring_plate_tick_003_force_eval(const ur5_spring_plate_tick_003_force_i
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 58)) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_TICK_003_FORCE_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPRING_PLATE_STATUS_OFF_MODEL) status = UR5_SPRING_PLATE_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -20672,7 +20674,7 @@ int ur5_spring_plate_tick_003_force_eval(const ur5_spring_plate_tick_003_force_i
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_tick_003_force_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_tick_003_force_clip_safe(out);
@@ -20847,7 +20849,7 @@ int ur5_spring_plate_tick_003_motion_eval(const ur5_spring_plate_tick_003_motion
   if (out->pivot_ratio[0] < 1e-12) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);  /* NaN: overflow, the finite check's */
   if (!ur5_spring_plate_finite(out, 58)) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_NONFINITE_OUTPUT);  /* every output */
   /* degraded: the outputs are kept, the largest code wins */
-  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
+  if (!(out->pivot_ratio[0] >= UR5_SPRING_PLATE_TICK_003_MOTION_OUT_PIVOT_RATIO_NEAR_SINGULAR_THRESHOLD) && status < UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR) status = UR5_SPRING_PLATE_STATUS_NEAR_SINGULAR;
   if (!(out->converged[0] == 1) && status < UR5_SPRING_PLATE_STATUS_NOT_CONVERGED) status = UR5_SPRING_PLATE_STATUS_NOT_CONVERGED;
   if (!(out->residual[0] <= 0.001) && status < UR5_SPRING_PLATE_STATUS_OFF_MODEL) status = UR5_SPRING_PLATE_STATUS_OFF_MODEL;
   { /* tau clipped to +-limit (effort, N m|N; INFINITY: none) */
@@ -20861,7 +20863,7 @@ int ur5_spring_plate_tick_003_motion_eval(const ur5_spring_plate_tick_003_motion
       if (v != out->tau[k]) { out->tau[k] = v; clipped = 1; }
     }
     /* near-singular and beyond the limits: the clip of an amplified law is no command */
-    if (clipped && !(out->pivot_ratio[0] >= 1e-06)) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
+    if (clipped && !(out->pivot_ratio[0] >= 0.001)) return ur5_spring_plate_tick_003_motion_refuse(in, out, work, UR5_SPRING_PLATE_STATUS_SINGULAR);
     if (clipped && status < UR5_SPRING_PLATE_STATUS_SATURATED) status = UR5_SPRING_PLATE_STATUS_SATURATED;
   }
   ur5_spring_plate_tick_003_motion_clip_safe(out);
