@@ -55,9 +55,10 @@ class Cholesky:
                 s = A[i, k] - sum((L[i, j] * L[k, j] for j in range(k)), cs.SX(0))
                 L[i, k] = s / lkk
         self.L = L
+        self.min_pivot = pivots[0] if n == 1 else cs.mmin(cs.vertcat(*pivots))  # min_k d_k
         # min_k (d_k / scale) as (min_k d_k) / scale: one division; the same value, since
         # rounded division by a positive scale is monotone in the numerator
-        self.pivot_ratio = (pivots[0] if n == 1 else cs.mmin(cs.vertcat(*pivots))) / scale
+        self.pivot_ratio = self.min_pivot / scale
 
     def solve_lower(self, B: cs.SX) -> cs.SX:
         """L^-1 B by forward substitution."""

@@ -326,6 +326,21 @@ def _pose_reference(task: str) -> Callable[[dict, np.random.Generator], dict]:
     return recipe
 
 
+def _stable_integral(values: dict, rng: np.random.Generator) -> dict:
+    """force_control's K_IA scaled to dt lambda_max(K_IA) = u, u in [0, 0.9]: inside its
+    ``K_IA_stability`` condition (dt lambda_max < 1, the late-sensor loop's region); a K_IA
+    or dt that is not finite, or not PSD, is left as drawn (its own check refuses it)."""
+    if "K_IA" not in values:
+        return values
+    K, dt = np.asarray(values["K_IA"], float), np.asarray(values["dt"], float).reshape(-1)
+    if not (np.isfinite(K).all() and np.isfinite(dt).all()) or dt[0] <= 0:
+        return values
+    top = np.linalg.eigvalsh(0.5 * (K + K.T)).max()
+    if top <= 0:
+        return values
+    return {**values, "K_IA": K * rng.uniform(0.0, 0.9) / (dt[0] * top)}
+
+
 def _pushing(values: dict, rng: np.random.Generator) -> dict:
     """lambda_d >= 0 (the lambda_d_unilateral condition of a surface with unilateral columns;
     harmless on bilateral ones)."""
@@ -348,6 +363,8 @@ PRECONDITIONS: dict[str, Callable[[dict, np.random.Generator], dict]] = {
     "tick_000_pd": _all(_stable_force_gains, _pose_reference("panda_rod")),
     "tick_000_pd_lambda": _all(_stable_force_gains, _pose_reference("panda_rod")),  # A = Lambda_0
     "tick_004": _pose_reference("panda_push"),  # 004's push tick: R_d a rotation near the frame's
+    "force_control": _stable_integral,  # paper 003's force integral, and its fused tick
+    "tick_003_force": _stable_integral,
     "cole_control": _pushing,
     "tick_001": _pushing,  # paper 001's fused tick is cole_control's law
 }

@@ -23,6 +23,7 @@ from hybridgen.derive.errors import TaskError
 from hybridgen.derive.schemes import check_task
 from hybridgen.derive.task import load_task
 from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime.core.contract import STATUS_BY_LABEL
 from hybridgen.runtime.scenarios.environments import SpecEnvironment, robot_on_environment
 from hybridgen.runtime.simulation import CoupledPlant, State
 
@@ -334,7 +335,8 @@ def test_force_integral_off_is_law_20_bit_for_bit(name, fn_name, modules):
                         rng.uniform(1e-4, 1e-2, 1))
         out = fn(**row["inputs"], z_A=z, K_IA=np.zeros((1, 1)), z_A_max=z_max, dt=dt)
         assert fn.last_status == row["status"]
-        assert set(out) == set(row["outputs"]) | {"z_A_next"}
+        assert set(out) == set(row["outputs"]) | {"z_A_next", "K_IA_stability"}
+        assert out["K_IA_stability"][0] == 1.0  # I - dt K_IA = I: K_IA = 0 is always allowed
         for key, value in row["outputs"].items():
             if key == "residual" and fn_name == "tick_003_force":
                 continue
@@ -351,24 +353,35 @@ def test_force_integral_is_clamped_held_and_checked(tasks, modules, states):
     stays there and the opposite one takes its step exactly; 1e3 N s along the error (the
     integral's torque J^T Lambda_0 Q_A (1 + K_FA) K_IA z_A far beyond the UR5's effort
     limits) is held, z_A_next = z_A, SATURATED, and the opposite one unwinds by its step;
-    K_IA not PSD, z_A_max < 0, dt = 0 or beyond DT_RANGE, a NaN z_A: refused naming the
-    port."""
+    OK within the bound (the statuses by name); a z_A beyond z_A_max acts as z_A_max in
+    lambda_A,ref. K_IA not PSD, z_A_max < 0, dt = 0 or beyond DT_RANGE, a NaN z_A: refused
+    naming the port; dt K_IA >= 1 (the late-sensor loop's bound, 1000 s^-1 at 1 ms) refused
+    naming K_IA_stability, 999 s^-1 accepted."""
     name = "ur5_spring_plate"
     task, fn = tasks[name], modules[name]["force_control"]
     x = states[name][1][0]
     ref = dict(_references(task, np.random.default_rng(12), x, motion=False),
                K_IA=np.array([[5.0]]), dt=np.array([1e-3]))
+    # on the current s_K and its rate: a torque within the UR5's limits (the random motion
+    # references ask for more: SATURATED whatever z_A)
+    ref.update(s_K_des=x.y[1:], s_dot_K_des=x.y_dot[1:], s_ddot_K_des=np.zeros(3))
     base = dict(q=x.q, q_dot=x.v, s=x.y, s_dot=x.y_dot, **ref)
     e = ref["lambda_A_des"] - ref["lambda_m"][:1]
     sign = np.sign(e)
     assert abs(e[0]) > 0.1
-    for z, z_max, z_next in ((0.01 * sign, 0.01, 0.01 * sign),
-                             (-0.01 * sign, 0.01, -0.01 * sign + 1e-3 * e),
-                             (1e3 * sign, 1e4, 1e3 * sign),
-                             (-1e3 * sign, 1e4, -1e3 * sign + 1e-3 * e)):
+    for z, z_max, z_next, status in ((0.01 * sign, 0.01, 0.01 * sign, "OK"),
+                                     (-0.01 * sign, 0.01, -0.01 * sign + 1e-3 * e, "OK"),
+                                     (1e3 * sign, 1e4, 1e3 * sign, "SATURATED"),
+                                     (-1e3 * sign, 1e4, -1e3 * sign + 1e-3 * e, "SATURATED")):
         out = fn(**dict(base, z_A=z, z_A_max=np.array([z_max])))
         np.testing.assert_array_equal(out["z_A_next"], z_next)
-        assert fn.last_status == 3 or abs(z[0]) < 1.0, (z, fn.last_status)  # SATURATED
+        assert fn.last_status == STATUS_BY_LABEL[status].code, (z, fn.last_status)
+    # a z_A beyond z_A_max acts as z_A_max: K_IA z_A_max is the largest force the integral adds
+    bounded = fn(**dict(base, z_A=0.01 * sign, z_A_max=np.array([0.01])))
+    beyond = fn(**dict(base, z_A=0.05 * sign, z_A_max=np.array([0.01])))
+    np.testing.assert_array_equal(beyond["lambda_A_ref"], bounded["lambda_A_ref"])
+    np.testing.assert_array_equal(beyond["tau"], bounded["tau"])
+    np.testing.assert_array_equal(beyond["z_A_next"], 0.01 * sign)
     for port, bad, error in (("K_IA", -np.eye(1), InputError), ("z_A_max", -np.ones(1),
                                                                 InputError),
                              ("dt", np.zeros(1), InputError), ("dt", np.array([0.2]),
@@ -376,6 +389,11 @@ def test_force_integral_is_clamped_held_and_checked(tasks, modules, states):
                              ("z_A", np.array([np.nan]), InputError)):
         with pytest.raises(error, match=f"'{port}'"):
             fn(**dict(base, **{port: bad}))
+    inside = fn(**dict(base, z_A=np.zeros(1), K_IA=np.array([[999.0]])))
+    assert inside["K_IA_stability"][0] == pytest.approx(1e-3, rel=1e-9)
+    for K_IA in (1000.0, 1200.0):
+        with pytest.raises(InputError, match="K_IA_stability"):
+            fn(**dict(base, K_IA=np.array([[K_IA]])))
 
 
 @pytest.mark.parametrize("name", ["ur5_crank", "ur5_spring_plate"])

@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import load
+from hybridgen.runtime import InputError, load
 from hybridgen.runtime.scenarios import dynamic_environment as de
 
 from reference import zoh_pd_response
@@ -217,6 +217,25 @@ def test_the_force_integral_removes_a_constant_model_error(pairs):
     assert on.figures["ratio"] == pytest.approx(on.predicted["ratio"], rel=1e-4)
     assert on.predicted["ratio"] == pytest.approx(np.exp(-5.0 * 0.598), rel=1e-2)
     assert np.abs(on.log["out_z_A_next"]).max() < 10.0 / 5.0  # the clamp never acted
+
+
+def test_the_force_integral_with_a_late_force_needs_k_ia_dt_below_1(pairs):
+    """The preload of the test above with the force measured one tick late (the harness's
+    default sensor, MuJoCo's wrench): e_A follows the late loop's recurrence e_A[k] =
+    −(1 + K_FA) K_IA z_A[k] − K_FA e_A[k−1] − Δ (docs/003's derivation; Schur iff
+    K_IA dt < 1 at K_FA = 0.5) to 2e-5 of its start (4e-6 measured) at K_IA = 5 and 800
+    s^-1 and converges (800: |l| = 0.837, 3e-8 of the start after 0.1 s); K_IA = 1200 s^-1,
+    which diverged to ~100 N before the check, is refused naming K_IA (its condition output
+    K_IA_stability = 1 − dt K_IA)."""
+    module, task = pairs["ur5_spring_plate"]
+    for K_IA, duration in ((5.0, 0.3), (800.0, 0.1)):
+        res = de.plate_preload(module, task, K_IA, duration=duration, sensor="late")
+        e, model = res.curves["e_A"], res.curves["e_model"]
+        np.testing.assert_allclose(e, model, rtol=0, atol=2e-5 * abs(e[0]))
+        assert (res.log["out_K_IA_stability"][:, 0] == 1 - K_IA * DT).all()
+    assert abs(e[-1]) < 1e-7 * abs(e[0])
+    with pytest.raises(InputError, match="K_IA_stability"):
+        de.plate_preload(module, task, 1200.0, duration=0.01, sensor="late")
 
 
 def test_the_plate_s_K_error_decays_as_the_sampled_pd(pairs):

@@ -296,6 +296,37 @@ def test_force_integral_removes_a_constant_model_error():
             assert all(c.subs(point) > 0 for c in cond) == inside, (i, cond)
 
 
+def test_force_integral_with_a_late_force_needs_k_i_dt_below_1():
+    """The force integral with λ_A measured one sample late (λ_m[k] = λ_A[k−1]): e[k] =
+    −(1 + K_F) K_I z[k] − K_F e[k−1] − Δ, the state (e[k−1], z[k]) with det(l I − F) =
+    l² − (1 − K_F) l + ((1 + K_F) K_I dt − K_F) per component (diagonal gains, 2 x 2); its
+    Schur conditions are Jury's p(1) = (1 + K_F) K_I dt > 0, 1 − p(0) = (1 + K_F)(1 − K_I dt)
+    > 0, p(−1) = 2 (1 − K_F) + (1 + K_F) K_I dt > 0: with 1 + K_F > 0, 0 < K_I dt < 1 and
+    K_F < (2 + K_I dt) / (2 − K_I dt). At K_F = 0.5, dt = 1 ms: K_I = 800 s^-1 inside, 1200
+    and 1500 outside (the KKT plant's divergence), while the same-tick bound is 2000."""
+    kF, kI, dt, l = sp.symbols("kF kI dt l", real=True)
+    e_of, F = dlm.force_integral_loop_late(sp.Matrix([[kF]]), sp.Matrix([[kI]]), dt)
+    e_prev, z, Delta = sp.symbols("e_prev0 z0 Delta0", real=True)
+    assert sp.expand(e_of[0] - (-(1 + kF) * kI * z - kF * e_prev - Delta)) == 0
+    poly = sp.expand((l * sp.eye(2) - F).det())
+    assert sp.expand(poly - (l**2 - (1 - kF) * l + ((1 + kF) * kI * dt - kF))) == 0
+    jury = [(1 + kF) * kI * dt, (1 + kF) * (1 - kI * dt), 2 * (1 - kF) + (1 + kF) * kI * dt]
+    (conditions,) = component_conditions(poly, l, discrete=True)
+    for kF_v in (-1.5, -0.5, 0.0, 0.5, 0.9, 1.2, 2.0):
+        for k_v in (-100, 5, 500, 800, 999, 1001, 1200, 1500, 2500):
+            point = {kF: sp.Rational(kF_v).limit_denominator(100), kI: k_v,
+                     dt: sp.Rational(1, 1000)}
+            inside = all(c.subs(point) > 0 for c in jury)
+            assert all(c.subs(point) > 0 for c in conditions) == inside, point
+            assert inside == (kF_v > -1 and 0 < k_v < 1000
+                              and kF_v < (2 + k_v / 1000) / (2 - k_v / 1000)), point
+    kF2, kI2 = sp.symbols("kF0:2", real=True), sp.symbols("kI0:2", real=True)
+    _, F2 = dlm.force_integral_loop_late(sp.diag(*kF2), sp.diag(*kI2), dt)
+    poly2 = sp.expand((l * sp.eye(4) - F2).det())
+    assert sp.expand(poly2 - sp.prod(l**2 - (1 - a) * l + ((1 + a) * b * dt - a)
+                                     for a, b in zip(kF2, kI2, strict=True))) == 0
+
+
 def test_error_dynamics_and_gain_conditions():
     """(21) + (24): e_K'' + K_V e_K' + K_P e_K = 0; (23) + (26): the same with K_PD, K_VD;
     (21) + (24), (25): (I + K_FR) e_lambdaR = 0, (I + K_FA) e_lambdaA = 0. Characteristic

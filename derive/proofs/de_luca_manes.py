@@ -444,6 +444,27 @@ def force_integral_loop(K_F: sp.MatrixBase, K_I: sp.MatrixBase, dt: sp.Expr
     return e_of, A, A_d
 
 
+def force_integral_loop_late(K_F: sp.MatrixBase, K_I: sp.MatrixBase, dt: sp.Expr
+                             ) -> tuple[sp.Matrix, sp.Matrix]:
+    """``force_integral_loop`` with the force measured one sample late (the harness's default
+    sensor, MuJoCo's wrench): λ_m[k] = λ_A[k−1], so λ_A,ref[k] = λ′[k] + K_F (λ′[k] − λ_A[k−1]),
+    λ′[k] = λ_des + K_I z[k], z[k+1] = z[k] + dt (λ_des − λ_m[k]) = z[k] + dt e[k−1]. Derived:
+    (21) + Δ solved for e[k] in (e[k−1], z[k], Δ), then the state x[k] = (e[k−1], z[k])
+    (2m) steps as x[k+1] = F x[k] + G Δ. Returns (e[k] as a function of e[k−1], z[k] and Δ,
+    F); det(l I − F) for scalars is l² − (1 − K_F) l + ((1 + K_F) K_I dt − K_F)."""
+    m = K_F.shape[0]
+    lam_des, e, e_prev, z, Delta = (sp.Matrix(sp.symbols(f"{n}0:{m}", real=True))
+                                    for n in ("lambda_des", "e", "e_prev", "z", "Delta"))
+    lam, lam_m = lam_des - e, lam_des - e_prev
+    target = lam_des + K_I * z
+    loop = lam - (target + K_F * (target - lam_m)) - Delta                  # (21) + Δ, = 0
+    solution = sp.solve(list(loop), list(e), dict=True)[0]
+    e_of = sp.Matrix([sp.simplify(solution[x]) for x in e])
+    x = sp.Matrix.vstack(e_prev, z)
+    step = sp.Matrix.vstack(e_of, z + dt * e_prev)                          # x[k+1]
+    return e_of, sp.simplify(step.jacobian(x))
+
+
 # --- cross-paper ------------------------------------------------------------------------------
 
 def cross_paper_000(c: Interaction) -> dict[str, sp.Matrix]:

@@ -689,21 +689,29 @@ _Z_A_UNIT = "N s for a length s_D, N m s for an angle"
 _EXTENSION = "docs/003-dynamic-environments.md, the force integral"
 PORT_Z_A_NEXT = Port(_Z_A_UNIT, "z_A⁺", "z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), -z_A,max, "
                      "z_A,max), " + _EXTENSION, "integral of the active force error after "
-                     "this tick (feed it back as z_A; a refused call zeroes it: keep z_A then)",
-                     frame="columns of Y_A")
+                     "this tick (feed it back as z_A), held (z_A, or 0 where the step crosses "
+                     "zero) where the integral's own torque would pass an effort limit and "
+                     "the step grows |z_A| (status SATURATED); a refused call zeroes it: keep "
+                     "z_A then", frame="columns of Y_A")
+PORT_K_IA_STABILITY = Port("1", "", "min LDLᵀ pivot of I − Δt K_IA (d = 1: 1 − Δt K_IA), " +
+                           _EXTENSION, "K_IA inside the sampled loop's region for a force "
+                           "measured one tick late, dt lambda_max(K_IA) < 1 (also the same "
+                           "tick's, < 2), > 0; else STATUS_INVALID_INPUT", checks=("condition",))
 
 
 @dataclass(frozen=True)
 class ActiveForceReference:
     """(25) with the outer force integral: λ_A,ref = λ' + K_FA (λ' − λ_A,m), λ' = λ_A,des +
-    K_IA z_A, and the integrator's step z_plus = clamp(z_A + Δt (λ_A,des − λ_A,m),
-    ±z_A,max) (d each; K_IA: d x d), before the saturation hold of ``force_law``."""
+    K_IA clamp(z_A, ±z_A,max), the integrator's step z_plus = clamp(z_A + Δt (λ_A,des −
+    λ_A,m), ±z_A,max) (d each; K_IA: d x d), before the saturation hold of ``force_law``,
+    and the smallest LDLᵀ pivot of I − Δt K_IA (``stability``: > 0 iff Δt λ_max(K_IA) < 1)."""
 
     lambda_ref: cs.SX
     z: cs.SX
     K_I: cs.SX
     K_F: cs.SX
     z_plus: cs.SX
+    stability: cs.SX
 
 
 def _active_force_reference(sig: Signature, d: int, lambda_A_m: cs.SX) -> ActiveForceReference:
@@ -717,17 +725,21 @@ def _active_force_reference(sig: Signature, d: int, lambda_A_m: cs.SX) -> Active
     K_I = sig.input("K_IA", d, d, Port("1/s", "K_IA", "λ_A,des + K_IA z_A in (25), " + _EXTENSION,
                                        "integral gain of the active force, symmetric positive "
                                        "semi-definite (0: law (20) as printed); with (21) a "
-                                       "constant model error decays as exp(-K_IA t); K_IA dt < "
-                                       "2 for the sampled loop", frame=frame, checks=("psd",)))
+                                       "constant model error decays as exp(-K_IA t); the "
+                                       "sampled loop needs dt lambda_max(K_IA) < 1 with the "
+                                       "force measured one tick late (< 2 in the same tick): "
+                                       "K_IA_stability", frame=frame, checks=("psd",)))
     z_max = sig.input("z_A_max", d, Port(_Z_A_UNIT, "z_A,max", "|z_A⁺| <= z_A,max, " + _EXTENSION,
                                          "bound of the integral per entry (anti-windup), >= 0: "
                                          "K_IA z_A_max is the largest force it adds (e.g. the "
                                          "desired press)", frame=frame, checks=("nonnegative",)))
     dt = sig.input("dt", 1, Port("s", "Δt", "z_A⁺ = z_A + Δt (λ_A,des − λ_A,m), " + _EXTENSION,
                                  "sample time", checks=("range",), bounds=DT_RANGE))
-    target = lambda_des + cs.mtimes(K_I, z)
+    target = lambda_des + cs.mtimes(K_I, cs.fmin(cs.fmax(z, -z_max), z_max))
     z_plus = cs.fmin(cs.fmax(z + dt * (lambda_des - lambda_A_m), -z_max), z_max)
-    return ActiveForceReference(target + cs.mtimes(K_F, target - lambda_A_m), z, K_I, K_F, z_plus)
+    stability = Cholesky(cs.SX.eye(d) - dt * K_I).min_pivot
+    return ActiveForceReference(target + cs.mtimes(K_F, target - lambda_A_m), z, K_I, K_F, z_plus,
+                                stability)
 
 
 def _torque(cm: CoupledModel, accel: cs.SX, tau_0: cs.SX) -> cs.SX:
@@ -738,15 +750,16 @@ def _torque(cm: CoupledModel, accel: cs.SX, tau_0: cs.SX) -> cs.SX:
 def build_force_control(task: Task) -> Derived:
     """force_control(q, q_dot, s, s_dot, lambda_m[, env_params][, s_K_des, s_dot_K_des,
     s_ddot_K_des, K_P, K_V][, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt][, lambda_R_des,
-    K_FR], tau_0) -> (tau[, a_K_ref][, lambda_A_ref, s_ddot_D, z_A_next][, lambda_R_ref][, e_K],
-    pivot_ratio): law (20)
+    K_FR], tau_0) -> (tau[, a_K_ref][, lambda_A_ref, s_ddot_D, z_A_next, K_IA_stability]
+    [, lambda_R_ref][, e_K], pivot_ratio): law (20)
 
         u = Jᵀ Λ_0 (Q [λ_A,ref; λ_R,ref; a_K,ref] − m) + (1 − Jᵀ J̄ᵀ) τ_0
 
-    with (24)–(25), (25)'s λ_A,des taken as λ_A,des + K_IA z_A (the outer force integral,
-    z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), ±z_A,max), held where its own torque would pass
-    an effort limit; K_IA = 0: (25) as printed). The closed loop is (21): λ_A = λ_A,ref,
-    λ_R = λ_R,ref, s̈_K = a_K,ref, and the environment's own dynamics
+    with (24)–(25), (25)'s λ_A,des taken as λ_A,des + K_IA clamp(z_A, ±z_A,max) (the outer
+    force integral, z_A⁺ = clamp(z_A + Δt (λ_A,des − λ_A,m), ±z_A,max), held where its own
+    torque would pass an effort limit; K_IA = 0: (25) as printed; Δt λ_max(K_IA) >= 1, outside
+    the loop's region with the force measured one tick late: INVALID_INPUT). The closed loop
+    is (21): λ_A = λ_A,ref, λ_R = λ_R,ref, s̈_K = a_K,ref, and the environment's own dynamics
     s̈_D = B_E⁻¹ (T_Dᵀ Y_A λ_A,ref − n_E) (output ``s_ddot_D``), which the law does not observe
     (it must be stable: passive); with a constant model error Δ of (21) the integral gives
     ė_A = −K_IA e_A (docs/003-dynamic-environments.md)."""
@@ -794,6 +807,7 @@ def force_law(sig: Signature, task: Task, spec: EnvironmentSpec, li: LawInputs,
             cm.Q_times(gain, cs.SX.zeros(r, d), cs.SX.zeros(k, d))))
         sig.output("z_A_next", integral_hold(task, active.z, active.z_plus, per_z),
                    PORT_Z_A_NEXT)
+        sig.output("K_IA_stability", active.stability, PORT_K_IA_STABILITY)
     if r:
         sig.output("lambda_R_ref", lambda_R_ref, PORT_LAMBDA_R_REF)
     if k:

@@ -34,7 +34,7 @@
  *   ur5_crank_coupled_dynamics_eval          <= 2032 bytes
  *   ur5_crank_filter_measures_eval           <= 1328 bytes
  *   ur5_crank_environment_coordinates_eval   <= 848 bytes
- *   ur5_crank_force_control_eval             <= 2128 bytes
+ *   ur5_crank_force_control_eval             <= 2144 bytes
  *   ur5_crank_motion_control_eval            <= 2080 bytes
  *   ur5_crank_tick_003_force_eval            <= 3248 bytes
  *   ur5_crank_tick_003_motion_eval           <= 3168 bytes
@@ -593,8 +593,8 @@ int ur5_crank_environment_coordinates_eval_batch(long n, const ur5_crank_environ
 /* sizeof of ur5_crank_environment_coordinates_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_crank_environment_coordinates_sizeof(int which);
 
-/* ==== ur5_crank_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, z_A_next, lambda_R_ref, e_K, pivot_ratio) ====
- * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2128 bytes.
+/* ==== ur5_crank_force_control(q, q_dot, s, s_dot, lambda_m, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, z_A_next, K_IA_stability, lambda_R_ref, e_K, pivot_ratio) ====
+ * Derived in hybridgen.derive.schemes.dynamic_environment. Stack: <= 2144 bytes.
  *
  * Inputs:
  *   q[6] joint configuration, Pinocchio layout (nq; cos, sin per continuous joint)
@@ -629,7 +629,7 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
  *       checked: identity_plus_spd
  *   z_A[1] integral of the active force error up to the previous tick (the previous z_A_next; 0 at the start)
  *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A; z_A = int (lambda_A,des - lambda_A,m) dt, docs/003-dynamic-environments.md, the force integral
- *   K_IA[1] integral gain of the active force, symmetric positive semi-definite (0: law (20) as printed); with (21) a constant model error decays as exp(-K_IA t); K_IA dt < 2 for the sampled loop
+ *   K_IA[1] integral gain of the active force, symmetric positive semi-definite (0: law (20) as printed); with (21) a constant model error decays as exp(-K_IA t); the sampled loop needs dt lambda_max(K_IA) < 1 with the force measured one tick late (< 2 in the same tick): K_IA_stability
  *       unit 1/s; frame: columns of Y_A; symbol K_IA; lambda_A,des + K_IA z_A in (25), docs/003-dynamic-environments.md, the force integral
  *       checked: psd
  *   z_A_max[1] bound of the integral per entry (anti-windup), >= 0: K_IA z_A_max is the largest force it adds (e.g. the desired press)
@@ -661,8 +661,11 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
  *       unit N per m of s_D, N m per rad; frame: columns of Y_A; symbol lambda_A,ref; (25), 003
  *   s_ddot_D[1] the environment's acceleration under lambda_A_ref (the unobserved dynamics of (21))
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_D; symbol s_ddot_D; (21), 003
- *   z_A_next[1] integral of the active force error after this tick (feed it back as z_A; a refused call zeroes it: keep z_A then)
+ *   z_A_next[1] integral of the active force error after this tick (feed it back as z_A), held (z_A, or 0 where the step crosses zero) where the integral's own torque would pass an effort limit and the step grows |z_A| (status SATURATED); a refused call zeroes it: keep z_A then
  *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A^+; z_A^+ = clamp(z_A + Deltat (lambda_A,des - lambda_A,m), -z_A,max, z_A,max), docs/003-dynamic-environments.md, the force integral
+ *   K_IA_stability[1] K_IA inside the sampled loop's region for a force measured one tick late, dt lambda_max(K_IA) < 1 (also the same tick's, < 2), > 0; else STATUS_INVALID_INPUT
+ *       unit 1; min LDL^T pivot of I - Deltat K_IA (d = 1: 1 - Deltat K_IA), docs/003-dynamic-environments.md, the force integral
+ *       checked: condition
  *   lambda_R_ref[4] commanded lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,ref; (24), 003
  *   e_K[1] s_K_des - s_K
@@ -700,6 +703,7 @@ size_t ur5_crank_environment_coordinates_sizeof(int which);
 #define UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_A_REF_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_S_DDOT_D_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_Z_A_NEXT_LEN 1
+#define UR5_CRANK_FORCE_CONTROL_OUT_K_IA_STABILITY_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_R_REF_LEN 4
 #define UR5_CRANK_FORCE_CONTROL_OUT_E_K_LEN 1
 #define UR5_CRANK_FORCE_CONTROL_OUT_PIVOT_RATIO_LEN 1
@@ -738,6 +742,7 @@ typedef struct {
   casadi_real lambda_A_ref[UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_A_REF_LEN];
   casadi_real s_ddot_D[UR5_CRANK_FORCE_CONTROL_OUT_S_DDOT_D_LEN];
   casadi_real z_A_next[UR5_CRANK_FORCE_CONTROL_OUT_Z_A_NEXT_LEN];
+  casadi_real K_IA_stability[UR5_CRANK_FORCE_CONTROL_OUT_K_IA_STABILITY_LEN];
   casadi_real lambda_R_ref[UR5_CRANK_FORCE_CONTROL_OUT_LAMBDA_R_REF_LEN];
   casadi_real e_K[UR5_CRANK_FORCE_CONTROL_OUT_E_K_LEN];
   casadi_real pivot_ratio[UR5_CRANK_FORCE_CONTROL_OUT_PIVOT_RATIO_LEN];
@@ -745,9 +750,9 @@ typedef struct {
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_crank_force_control_in flushed;  /* the inputs with |x| < UR5_CRANK_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[20];
-  casadi_real* res[10];
+  casadi_real* res[11];
   casadi_int iw[1];
-  casadi_real w[236];
+  casadi_real w[238];
 } ur5_crank_force_control_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */
@@ -929,7 +934,7 @@ int ur5_crank_motion_control_eval_batch(long n, const ur5_crank_motion_control_i
 /* sizeof of ur5_crank_motion_control_in (which = 0), _out (1), _workspace (2); 0 otherwise. */
 size_t ur5_crank_motion_control_sizeof(int which);
 
-/* ==== ur5_crank_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, z_A_next, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
+/* ==== ur5_crank_tick_003_force(q, q_dot, s_guess, A, F_m, W, env_params, s_K_des, s_dot_K_des, s_ddot_K_des, K_P, K_V, lambda_A_des, K_FA, z_A, K_IA, z_A_max, dt, lambda_R_des, K_FR, tau_0) -> (tau, tau_unsaturated, tau_safe, a_K_ref, lambda_A_ref, s_ddot_D, z_A_next, K_IA_stability, lambda_R_ref, e_K, s, p, v, residual, iterations, converged, s_dot, lambda, residual_v, residual_F, pivot_ratio) ====
  * Derived in hybridgen.derive.schemes.tick_003. Stack: <= 3248 bytes.
  *
  * Inputs:
@@ -969,7 +974,7 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *       checked: identity_plus_spd
  *   z_A[1] integral of the active force error up to the previous tick (the previous z_A_next; 0 at the start)
  *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A; z_A = int (lambda_A,des - lambda_A,m) dt, docs/003-dynamic-environments.md, the force integral
- *   K_IA[1] integral gain of the active force, symmetric positive semi-definite (0: law (20) as printed); with (21) a constant model error decays as exp(-K_IA t); K_IA dt < 2 for the sampled loop
+ *   K_IA[1] integral gain of the active force, symmetric positive semi-definite (0: law (20) as printed); with (21) a constant model error decays as exp(-K_IA t); the sampled loop needs dt lambda_max(K_IA) < 1 with the force measured one tick late (< 2 in the same tick): K_IA_stability
  *       unit 1/s; frame: columns of Y_A; symbol K_IA; lambda_A,des + K_IA z_A in (25), docs/003-dynamic-environments.md, the force integral
  *       checked: psd
  *   z_A_max[1] bound of the integral per entry (anti-windup), >= 0: K_IA z_A_max is the largest force it adds (e.g. the desired press)
@@ -1001,8 +1006,11 @@ size_t ur5_crank_motion_control_sizeof(int which);
  *       unit N per m of s_D, N m per rad; frame: columns of Y_A; symbol lambda_A,ref; (25), 003
  *   s_ddot_D[1] the environment's acceleration under lambda_A_ref (the unobserved dynamics of (21))
  *       unit per coordinate: m/s^2 for a length, rad/s^2 for an angle; frame: s_D; symbol s_ddot_D; (21), 003
- *   z_A_next[1] integral of the active force error after this tick (feed it back as z_A; a refused call zeroes it: keep z_A then)
+ *   z_A_next[1] integral of the active force error after this tick (feed it back as z_A), held (z_A, or 0 where the step crosses zero) where the integral's own torque would pass an effort limit and the step grows |z_A| (status SATURATED); a refused call zeroes it: keep z_A then
  *       unit N s for a length s_D, N m s for an angle; frame: columns of Y_A; symbol z_A^+; z_A^+ = clamp(z_A + Deltat (lambda_A,des - lambda_A,m), -z_A,max, z_A,max), docs/003-dynamic-environments.md, the force integral
+ *   K_IA_stability[1] K_IA inside the sampled loop's region for a force measured one tick late, dt lambda_max(K_IA) < 1 (also the same tick's, < 2), > 0; else STATUS_INVALID_INPUT
+ *       unit 1; min LDL^T pivot of I - Deltat K_IA (d = 1: 1 - Deltat K_IA), docs/003-dynamic-environments.md, the force integral
+ *       checked: condition
  *   lambda_R_ref[4] commanded lambda_R
  *       unit per column of Y_R: N or N m; frame: columns of Y_R; symbol lambda_R,ref; (24), 003
  *   e_K[1] s_K_des - s_K
@@ -1065,6 +1073,7 @@ size_t ur5_crank_motion_control_sizeof(int which);
 #define UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_A_REF_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_S_DDOT_D_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_Z_A_NEXT_LEN 1
+#define UR5_CRANK_TICK_003_FORCE_OUT_K_IA_STABILITY_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_R_REF_LEN 4
 #define UR5_CRANK_TICK_003_FORCE_OUT_E_K_LEN 1
 #define UR5_CRANK_TICK_003_FORCE_OUT_S_LEN 2
@@ -1114,6 +1123,7 @@ typedef struct {
   casadi_real lambda_A_ref[UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_A_REF_LEN];
   casadi_real s_ddot_D[UR5_CRANK_TICK_003_FORCE_OUT_S_DDOT_D_LEN];
   casadi_real z_A_next[UR5_CRANK_TICK_003_FORCE_OUT_Z_A_NEXT_LEN];
+  casadi_real K_IA_stability[UR5_CRANK_TICK_003_FORCE_OUT_K_IA_STABILITY_LEN];
   casadi_real lambda_R_ref[UR5_CRANK_TICK_003_FORCE_OUT_LAMBDA_R_REF_LEN];
   casadi_real e_K[UR5_CRANK_TICK_003_FORCE_OUT_E_K_LEN];
   casadi_real s[UR5_CRANK_TICK_003_FORCE_OUT_S_LEN];
@@ -1131,9 +1141,9 @@ typedef struct {
 typedef struct {  /* CasADi's work vectors, sized at generation, and the inputs' flushed copy */
   ur5_crank_tick_003_force_in flushed;  /* the inputs with |x| < UR5_CRANK_TINY_INPUT read as 0, when any is */
   const casadi_real* arg[21];
-  casadi_real* res[20];
+  casadi_real* res[21];
   casadi_int iw[1];
-  casadi_real w[343];
+  casadi_real w[345];
 } ur5_crank_tick_003_force_workspace;
 /* Evaluate once; returns a UR5_CRANK_STATUS_* code (outputs zero when negative, kept when
    positive: degraded). */

@@ -134,7 +134,7 @@ const casadi_int* ur5_spring_plate_force_control_sparsity_out(casadi_int i);
 int ur5_spring_plate_force_control_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_spring_plate_force_control_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_spring_plate_force_control_SZ_ARG 20
-#define ur5_spring_plate_force_control_SZ_RES 10
+#define ur5_spring_plate_force_control_SZ_RES 11
 #define ur5_spring_plate_force_control_SZ_IW 0
 #define ur5_spring_plate_force_control_SZ_W 0
 int ur5_spring_plate_force_control_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);
@@ -206,7 +206,7 @@ const casadi_int* ur5_spring_plate_tick_003_force_sparsity_out(casadi_int i);
 int ur5_spring_plate_tick_003_force_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 int ur5_spring_plate_tick_003_force_work_bytes(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w);
 #define ur5_spring_plate_tick_003_force_SZ_ARG 21
-#define ur5_spring_plate_tick_003_force_SZ_RES 20
+#define ur5_spring_plate_tick_003_force_SZ_RES 21
 #define ur5_spring_plate_tick_003_force_SZ_IW 0
 #define ur5_spring_plate_tick_003_force_SZ_W 0
 int ur5_spring_plate_tick_003_force_safe(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem);

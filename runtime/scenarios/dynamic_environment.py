@@ -566,16 +566,19 @@ PLATE_PRELOAD = 2.0  # N: plate_preload's force on the plate that the task's n_E
 
 def plate_preload(module: GeneratedModule, task: Task, K_IA: float, duration: float = 0.6,
                   dt: float = 1e-3, gains: Gains = Gains(), press: float = 10.0,
-                  preload: float = PLATE_PRELOAD) -> Result:
+                  preload: float = PLATE_PRELOAD, sensor: str = "same") -> Result:
     """The force integral against a constant model error: the plant's plate carries a
     ``preload`` (N, pushing back on the tool) that the task's n_E, hence the law's m, lacks;
     force_control holds λ_A,des = ``press`` at s_K = PLATE_S0's with K_IA (1/s), z_A_max =
-    press / K_IA, the force measured in the same tick, from rest where the plate is in
-    equilibrium under it. (21) becomes λ_A = λ_A,ref + Δ, Δ constant: the proportional law
-    keeps e_A = λ_A,des − λ_A = −Δ / (1 + K_FA); with the integral e_A[k+1] = (1 − K_IA dt)
-    e_A[k] (docs/003-dynamic-environments.md, "The force integral"). Figures: e_A at the
-    first tick and the last, Δ = λ_A − λ_A,ref (mean, and its spread over the run), and the
-    ratio e_A[last] / e_A[1] against its prediction (1 − K_IA dt)^(n − 2)."""
+    press / K_IA, the force measured by ``sensor`` ("same" tick or one tick "late", ``run``),
+    from rest where the plate is in equilibrium under it. (21) becomes λ_A = λ_A,ref + Δ, Δ
+    constant: the proportional law keeps e_A = λ_A,des − λ_A = −Δ / (1 + K_FA); with the
+    integral, same tick, e_A[k+1] = (1 − K_IA dt) e_A[k]; late, e_A[k] = −(1 + K_FA) K_IA
+    z_A[k] − K_FA e_A[k−1] − Δ, z_A[k+1] = z_A[k] + dt e_A[k−1] (docs/003-dynamic-
+    environments.md, "The force integral"). Figures: e_A at the first tick and the last,
+    Δ = λ_A − λ_A,ref (mean, and its spread over the run), and the ratio e_A[last] / e_A[1]
+    against its prediction (1 − K_IA dt)^(n − 2) (same tick); curves e_A, Δ and e_model,
+    the recurrence of ``sensor`` from the first measured error with z_A = 0 and the mean Δ."""
     import dataclasses
 
     import sympy as sp
@@ -598,16 +601,23 @@ def plate_preload(module: GeneratedModule, task: Task, K_IA: float, duration: fl
 
     bound = press / K_IA if K_IA else 0.0
     log = run(st, "force_control", x0, refs, duration, dt,
-              dataclasses.replace(gains, K_IA=K_IA, z_A_max=bound), sensor="same")
+              dataclasses.replace(gains, K_IA=K_IA, z_A_max=bound), sensor=sensor)
     e = press - log["lambda"][:, 0]
     delta = log["lambda"][:, 0] - log["out_lambda_A_ref"][:, 0]
     n = len(e)
+    model, z, e_m = np.zeros(n), 0.0, press - log["lambda_m"][0, 0]
+    for k in range(n):  # (21) + Δ with (25) on λ_A,des + K_IA z_A, solved for e_A[k]
+        model[k] = (-(1 + gains.K_FA) * K_IA * z - gains.K_FA * e_m - delta.mean() if
+                    sensor == "late" else -K_IA * z - delta.mean() / (1 + gains.K_FA))
+        e_m = model[k] if sensor == "same" else e_m
+        z = float(np.clip(z + dt * e_m, -bound, bound))
+        e_m = model[k]
     figures = {"e_first": float(e[0]), "e_last": float(e[-1]),
                "delta": float(delta.mean()), "delta_spread": float(np.ptp(delta)),
                "ratio": float(e[-1] / e[1])}
     predicted = {"e_proportional": float(-delta.mean() / (1 + gains.K_FA)),
                  "ratio": float((1 - K_IA * dt) ** (n - 2))}
-    return Result(log, st, figures, predicted, {"e_A": e, "delta": delta})
+    return Result(log, st, figures, predicted, {"e_A": e, "delta": delta, "e_model": model})
 
 
 def _press_result(st: Setup, log: Log, dt: float, gains: Gains, press: float,
