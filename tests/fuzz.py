@@ -335,7 +335,8 @@ def _stable_integral(values: dict, rng: np.random.Generator) -> dict:
     K, dt = np.asarray(values["K_IA"], float), np.asarray(values["dt"], float).reshape(-1)
     if not (np.isfinite(K).all() and np.isfinite(dt).all()) or dt[0] <= 0:
         return values
-    top = np.linalg.eigvalsh(0.5 * (K + K.T)).max()
+    n = int(round(np.sqrt(K.size)))  # d x d, or flat (bench/run.py's pools)
+    top = np.linalg.eigvalsh(0.5 * (K.reshape(n, n) + K.reshape(n, n).T)).max()
     if top <= 0:
         return values
     return {**values, "K_IA": K * rng.uniform(0.0, 0.9) / (dt[0] * top)}
