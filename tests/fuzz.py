@@ -327,9 +327,10 @@ def _pose_reference(task: str) -> Callable[[dict, np.random.Generator], dict]:
 
 
 def _stable_integral(values: dict, rng: np.random.Generator) -> dict:
-    """force_control's K_IA scaled to dt lambda_max(K_IA) = u, u in [0, 0.9]: inside its
-    ``K_IA_stability`` condition (dt lambda_max < 1, the late-sensor loop's region); a K_IA
-    or dt that is not finite, or not PSD, is left as drawn (its own check refuses it)."""
+    """force_control's K_IA, where dt lambda_max(K_IA) >= 1, scaled to dt lambda_max = u, u
+    in [0, 0.9]: inside its ``K_IA_stability`` condition (dt lambda_max < 1, the late-sensor
+    loop's region); a K_IA inside it (most draws), not finite, or not PSD, or a dt not finite,
+    is left as drawn (its own check refuses the latter)."""
     if "K_IA" not in values:
         return values
     K, dt = np.asarray(values["K_IA"], float), np.asarray(values["dt"], float).reshape(-1)
@@ -337,7 +338,7 @@ def _stable_integral(values: dict, rng: np.random.Generator) -> dict:
         return values
     n = int(round(np.sqrt(K.size)))  # d x d, or flat (bench/run.py's pools)
     top = np.linalg.eigvalsh(0.5 * (K.reshape(n, n) + K.reshape(n, n).T)).max()
-    if top <= 0:
+    if top <= 0 or dt[0] * top < 1:
         return values
     return {**values, "K_IA": K * rng.uniform(0.0, 0.9) / (dt[0] * top)}
 
