@@ -28,7 +28,7 @@ from hybridgen.runtime.simulation import (
     simulate,
 )
 
-from conftest import orthogonality_accepted, record_error
+from conftest import orthogonality_accepted, record_error, status_call
 from reference import (
     PANDA_FINGERS,
     PANDA_READY,
@@ -941,14 +941,6 @@ def _cosines(X, Y):
                                              np.linalg.norm(Y, axis=0))).max())
 
 
-def _status(fn, **values):
-    try:
-        fn(**values)
-    except (StatusError, InputError):
-        pass
-    return fn.last_status
-
-
 def _rod_inputs(fn, rng, N, T):
     """Valid inputs of a panda_rod function that takes N and T (A, B, Lambda SPD; Phi_e PSD)."""
     values = {}
@@ -1101,13 +1093,13 @@ def test_force_loop_gain_region_is_the_proofs(modules):
                 stable = all(c > 0 for c in schur(k_p, k_i, dt))
                 radius = np.abs(np.linalg.eigvals(np.array(loop(k_p, k_i, dt), float))).max()
                 assert stable == (side > 0) == (radius < 1), (k_p, k_i, dt, radius)
-                status = _status(fn, **base, k_p=np.array([0.2, k_p]),
-                                 k_i=np.array([5.0, k_i]), dt=np.array([dt]))
+                status, _ = status_call(fn, {**base, "k_p": np.array([0.2, k_p]),
+                                             "k_i": np.array([5.0, k_i]), "dt": np.array([dt])})
                 assert status == (0 if stable else -6), (k_p, k_i, dt, status)
     for k_p, k_i, expected in ((-2.0, -5.0, -6), (0.2, -1e-3, -6), (0.99, 0.0, 0),
                                (-0.99, 0.0, 0), (1.0, 0.0, -6)):
-        assert _status(fn, **base, k_p=np.full(2, k_p), k_i=np.full(2, k_i),
-                       dt=np.array([1e-3])) == expected, (k_p, k_i)
+        assert status_call(fn, {**base, "k_p": np.full(2, k_p), "k_i": np.full(2, k_i),
+                                "dt": np.array([1e-3])})[0] == expected, (k_p, k_i)
 
 
 def test_unilateral_contact_refuses_a_pulling_reference(tasks, modules):
@@ -1148,7 +1140,7 @@ def test_environment_inverse_inertia_must_be_psd(fn_name, modules):
         N, T = random_contact(rng, 2)
         values = _rod_inputs(fn, rng, N, T)
         Phi = values["Phi_e"]
-        assert _status(fn, **values) in (0, 2, 3)
+        assert status_call(fn, values)[0] in (0, 2, 3)
         w, V = np.linalg.eigh(Phi)
         w[0] = -1e-6 * w[-1]
         with pytest.raises(InputError, match="input 'Phi_e'"):

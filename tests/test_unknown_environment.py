@@ -11,12 +11,12 @@ import pinocchio as pin
 import pytest
 
 from hybridgen.derive.task import load_task
-from hybridgen.runtime import InputError, StatusError, load
+from hybridgen.runtime import InputError, load
 from hybridgen.runtime.core.contract import ORTHOGONALITY_TOLERANCE
 from hybridgen.runtime.scenarios.contact import push_scenario, vertices_of
 from hybridgen.runtime.simulation import ContactPlant, State, TranslatingEnvironment
 
-from conftest import orthogonality_accepted, record_error
+from conftest import orthogonality_accepted, record_error, status_call
 from reference import (
     PANDA_READY,
     held_torque_jerk,
@@ -642,14 +642,6 @@ def _push_inputs(fn, rng, S1, T2):
     return {**values, "S1": S1, "T2": T2}
 
 
-def _status(fn, **values):
-    try:
-        fn(**values)
-    except (StatusError, InputError):
-        pass
-    return fn.last_status
-
-
 @pytest.mark.parametrize("fn_name", ["special_basis", "unknown_env_contact",
                                      "unknown_env_control"])
 def test_T2_not_reciprocal_to_S1_is_refused(fn_name, push_task):
@@ -689,7 +681,7 @@ def test_environment_inverse_inertia_of_12_must_be_psd(push_task):
     for _ in range(10):
         T2, S1 = random_contact(rng, 1)
         values = _push_inputs(fn, rng, S1, T2)
-        assert _status(fn, **values) in (0, 2)
+        assert status_call(fn, values)[0] in (0, 2)
         w, V = np.linalg.eigh(values["Phi_e"])
         w[0] = -1e-6 * w[-1]
         with pytest.raises(InputError, match="input 'Phi_e'"):

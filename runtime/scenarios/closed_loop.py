@@ -63,7 +63,7 @@ from .common import (
     second_order_decay,
     start_configuration,
 )
-from .contact import push_scenario, start_state, vertices_of
+from .contact import PUSH_FORCE_GAIN, push_scenario, start_state, vertices_of
 from .plots import pyplot, save_figure
 from .surfaces import cole_scenario, hand_scenario, numeric_surface
 
@@ -312,7 +312,6 @@ def decoupled_loop(task: Task, module: GeneratedModule, dt: float, duration: flo
 
 
 LIGHT_PLATE = (1.0, 2000.0, 60.0)  # kg, N/m, N s/m: the plate of 004's push loops
-PUSH_FORCE_GAIN = 2.0  # 1/s: the push loops' integral gain on the contact force error (u_f)
 
 
 def _light_plate_push(scenario: Callable[..., Log], function: str, task: Task,

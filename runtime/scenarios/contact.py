@@ -257,6 +257,7 @@ def contact_acceleration(out: dict[str, np.ndarray], T2: np.ndarray, u_f: np.nda
 
 PLATE_SENSORS = ("wrench", "normal", "full")  # plate_acceleration on f_c or T2 alpha, or
 # contact_acceleration on f_c (the MuJoCo push)
+PUSH_FORCE_GAIN = 2.0  # 1/s: the push loops' integral gain on the contact force error (u_f)
 TICK_SENSORS = ("full", "normal")  # tick_004's f_meas: f_c or T2 alpha (S2 a2 alone from f_c,
 # "wrench", is no Phi^r (T2 u_f - f_meas))
 
@@ -269,7 +270,7 @@ def push_scenario(
     dt: float = 1e-3,
     kp: float = 400.0,
     kd: float = 40.0,
-    force_gain: float = 2.0,
+    force_gain: float = PUSH_FORCE_GAIN,
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     q0: np.ndarray | None = None,
     plate_feedforward: bool = True,

@@ -109,7 +109,7 @@ from ..simulation.mujoco_plant import (
     set_contact,
 )
 from .common import Log, reference_configuration
-from .contact import PLATE_SENSORS, contact_acceleration, plate_acceleration
+from .contact import PLATE_SENSORS, PUSH_FORCE_GAIN, contact_acceleration, plate_acceleration
 from .mujoco_contact import (
     DT,
     FORCE_KI,
@@ -138,7 +138,6 @@ TIP_RADIUS = 0.005  # m
 ROD_END_RADIUS = 0.01  # m: the rod's radius (tasks/panda_rod.toml)
 F_PUSH, RAMP, SETTLE = 15.0, 0.2, 0.5  # N (push_scenario's u_f target), s, s
 AMP, W = 0.05, 3.0  # m, rad/s: push_scenario's slide
-PUSH_FORCE_GAIN = 2.0  # 1/s: push_scenario's integral gain on the force error
 SPHERE_RATE, MOVE, SPHERE_FORCE = 0.3, 0.5, 2.0  # rad/s (001 Ex. 2's u_d = 0.3 t), s, N
 SPHERE_CONTROLLERS = ("generated", "generated_tie", "generated_tie_friction", "osc", "impedance")
 SPHERE_K_T = 1.0  # generated_tie_friction's share of the measured tie-column wrench fed forward

@@ -39,7 +39,7 @@ from ...derive.task import Task
 from ..core import GeneratedModule
 from ..simulation import State, TranslatingEnvironment, WristPlant, rest_state, simulate
 from .common import Log, pose_error, reference_configuration, relative
-from .contact import vertices_of
+from .contact import PUSH_FORCE_GAIN, vertices_of
 from .plots import pyplot, save_figure, suptitle
 
 INNER_KP, INNER_KV = 4.0e4, 4.0e2  # 1/s^2, 1/s: the flange servo (200 rad/s, critically damped)
@@ -126,7 +126,7 @@ def wrist_push_scenario(
     dt: float = 1e-3,
     kp: float = 400.0,
     kd: float = 40.0,
-    force_gain: float = 2.0,
+    force_gain: float = PUSH_FORCE_GAIN,
     u_f_target: Callable[[float], float] = lambda t: 15.0,
     inner_kp: float = INNER_KP,
     inner_kv: float = INNER_KV,
