@@ -22,6 +22,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from hybridgen.derive.codegen import generate
@@ -67,15 +68,13 @@ def _lambda_and_N(module, q0, nv):
 @pytest.mark.parametrize("name", ROBOTS)
 def test_real_gains_inside_the_ticks_region(robots, name):
     """real_gains at the start: the tick accepts them with its stability margin at least
-    2 - REAL_SPAN (equal where they are scaled), the tilts critically damped (d_i =
-    2 sqrt(k_i / Phi_ii), Phi = N^T Lambda_0^-1 N: zeta = 1 whether scaled or not); on the
-    Kinova, whose unscaled critical damping lies beyond the sampled region, those are refused
-    and the stiffness is scaled by c^2 (< REAL_K)."""
+    2 - REAL_SPAN (equal where they are scaled); on the Kinova, whose unscaled critical
+    damping lies beyond the sampled region, those are refused and the stiffness is scaled by
+    c^2 (< REAL_K)."""
     task, module, q0 = robots[name]
     Lam, N = _lambda_and_N(module, q0, task.robot.model.nv)
     d_f, k_f = mc.real_gains(N, Lam)
     Phi_tilt = np.diag(N.T @ np.linalg.solve(Lam, N))[1:]
-    assert d_f[1:] == pytest.approx(2 * np.sqrt(k_f[1:] / Phi_tilt), rel=1e-12)
     out = module["tick_000_real"](**_tick_inputs(module, task, q0, d_f, k_f))
     assert out["stability"][0] >= 2 - mc.REAL_SPAN - 1e-9
     if name == "kinova_plane":
@@ -84,6 +83,39 @@ def test_real_gains_inside_the_ticks_region(robots, name):
             module["tick_000_real"](**_tick_inputs(module, task, q0, unscaled, mc.REAL_K))
         assert out["stability"][0] == pytest.approx(2 - mc.REAL_SPAN, abs=1e-9)
         assert np.all(k_f[1:] < mc.REAL_K[1:])
+
+
+def _modal_damping_ratios(P: np.ndarray, k: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """The modal damping ratios of x'' = -P (diag(k) x + diag(d) x') (P: n x n inverse
+    inertia, k > 0, d): with y = K^1/2 x, S = K^1/2 P K^1/2 = U Omega^2 U^T (the undamped
+    modes), zeta_i = (U^T K^1/2 P D K^-1/2 U)_ii / (2 omega_i) (1 per column when P is
+    diagonal and d_i = 2 sqrt(k_i / P_ii))."""
+    r = np.sqrt(k)
+    w2, U = np.linalg.eigh(r[:, None] * P * r[None, :])
+    C = U.T @ (r[:, None] * P * (d / r)[None, :]) @ U
+    return np.diag(C) / (2 * np.sqrt(w2))
+
+
+@pytest.mark.parametrize("name", ["panda_plane", *ROBOTS])
+@pytest.mark.parametrize("f_d", [mc.F_D, 1.0])
+def test_tilt_loop_damping_ratio_at_the_start(robots, name, f_d):
+    """The free tilt loop x'' = -Phi_tt (K x + D x') (R1) on the tick's own Phi = N^T
+    Lambda_0^-1 N at the start pose, its 2 x 2 tilt block with the coupling that real_gains
+    (which uses the diagonal) leaves out, at f_d = 10 N and 1 N: the modal damping ratios
+    within 5 % of 1 (the Panda's 0.969 and 1.029 from Phi_23 = 2.0 (kg m^2)^-1, the UR10's
+    and the Jaco's 1.000; the former fixed 40 N m s/rad: 1.5-13; the damping of 10 N at
+    1 N, before it followed f_d: 3.1-3.3)."""
+    if name == "panda_plane":
+        task, module = load_task(ROOT / "tasks" / "panda_plane.toml"), load(
+            ROOT / "generated" / "panda_plane")
+        q0 = mc.Q0
+    else:
+        task, module, q0 = robots[name]
+    Lam, N = _lambda_and_N(module, q0, task.robot.model.nv)
+    d_f, k_f = mc.real_gains(N, Lam, f_d)
+    P = (N.T @ np.linalg.solve(Lam, N))[1:, 1:]
+    zeta = _modal_damping_ratios(P, k_f[1:], d_f[1:])
+    assert np.all(np.abs(zeta - 1) < 0.05), zeta
 
 
 def test_real_gains_keep_the_pandas_constants():
@@ -216,14 +248,65 @@ def test_touchdown_at_a_small_desired_force(monkeypatch):
     assert not run().figures["touchdown"] < 1.0
 
 
-def test_harness_constants_fit_the_panda_unchanged():
-    """Factor 1 on the Panda: the touchdown threshold 1 N at its impacts (5 N guarded, 8.2 N
-    and 82 N at 2 cm/s on the default and stiff contacts), the contact's compliance the
-    measured COMPLIANCE (scaled by tau_c^2 only), the null-space damping TAU_0."""
+def _pinocchio_effective_mass(task, q0) -> float:
+    """m_n = (n^T (J M^-1 J^T)_vv n)^-1 (kg) at q0 from Pinocchio numerics, n the tool's z
+    (the table normal ``slide`` lays the table along)."""
+    model, data = task.robot.model, task.robot.model.createData()
+    M = pin.crba(model, data, q0)
+    pin.computeJointJacobians(model, data, q0)
+    pin.updateFramePlacements(model, data)
+    J = pin.getFrameJacobian(model, data, task.robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+    n = data.oMf[task.robot.frame_id].rotation[:, 2]
+    return 1.0 / float(n @ (J @ np.linalg.solve(M, J.T))[:3, :3] @ n)
+
+
+PANDA_TOUCH = (  # (controller, scene, guarded, expected impact N): 1 N (TOUCH f_d) binds
+    ("real", "mu=0", True, 5.0), ("real", "mu=0.3, stiff contact", True, 5.0),
+    ("osc", "mu=0", False, 8.25), ("osc", "mu=0.3, stiff contact", False, 82.5))
+
+
+@pytest.mark.parametrize("case", PANDA_TOUCH, ids=lambda c: f"{c[0]}-{c[1]}")
+def test_touch_threshold_slide_computes_on_the_panda(case):
+    """The threshold ``slide`` itself uses (``Run.settings``) from the run's m_n (the
+    generated ``dynamics``, equal to Pinocchio's 4.12 kg) and tau_c: the impact 2 m_n v / tau_c
+    at the arrival speed (guarded: 0.5 f_d tau_c / (2 m_n), 5 N; 2 cm/s: 8.25 N default,
+    82.5 N stiff), the threshold min(TOUCH f_d, TOUCH_IMPACT impact) = TOUCH f_d = 1 N: the
+    Panda's constant unchanged."""
+    controller, scene, guarded, expected = case
     task = load_task(ROOT / "tasks" / "panda_plane.toml")
     module = load(ROOT / "generated" / "panda_plane")
-    for impact in (5.0, 8.25, 82.5):
-        assert mc.touch_threshold(mc.F_D, impact) == 1.0
+    table = mc.SCENES[scene]
+    s = mc.slide(module, task, controller, table, scene, 2 * mc.DT).settings
+    m_n = _pinocchio_effective_mass(task, mc.Q0)
+    assert s["m_n"] == pytest.approx(m_n, rel=1e-9) and m_n == pytest.approx(4.12, abs=0.005)
+    v = min(mc.DESCENT, mc.TOUCH_SHARE * mc.F_D * table.solref[0] / (2 * m_n)) if guarded \
+        else mc.DESCENT
+    assert s["v_touch"] == pytest.approx(v, rel=1e-9)
+    assert s["impact"] == pytest.approx(2 * m_n * v / table.solref[0], rel=1e-9)
+    assert s["impact"] == pytest.approx(expected, rel=0.01)
+    assert s["touch"] == mc.TOUCH * mc.F_D == 1.0
+
+
+def test_touch_threshold_slide_computes_on_the_jaco(robots):
+    """On the Jaco (m_n 0.37 kg, Pinocchio's; its guarded speed 0.13 m/s is above DESCENT, so
+    it lands at 2 cm/s) ``slide``'s threshold is the impact's share, TOUCH_IMPACT 0.74 N =
+    0.19 N, below TOUCH f_d = 1 N."""
+    task, module, q0 = robots["kinova_plane"]
+    table = Table(mu=0.3)
+    s = mc.slide(module, task, "real", table, "mu=0.3", 2 * mc.DT, q0=q0).settings
+    m_n = _pinocchio_effective_mass(task, q0)
+    assert s["m_n"] == pytest.approx(m_n, rel=1e-9) and m_n == pytest.approx(0.37, abs=0.005)
+    assert s["v_touch"] == mc.DESCENT
+    assert s["impact"] == pytest.approx(2 * m_n * mc.DESCENT / table.solref[0], rel=1e-9)
+    assert s["touch"] == pytest.approx(mc.TOUCH_IMPACT * s["impact"], rel=1e-12)
+    assert s["touch"] == pytest.approx(0.19, abs=0.005) and s["touch"] < mc.TOUCH * mc.F_D
+
+
+def test_harness_constants_fit_the_panda_unchanged():
+    """Factor 1 on the Panda: the contact's compliance the measured COMPLIANCE (scaled by
+    tau_c^2 only), the null-space damping TAU_0."""
+    task = load_task(ROOT / "tasks" / "panda_plane.toml")
+    module = load(ROOT / "generated" / "panda_plane")
     for scene in ("mu=0", "mu=0.3, stiff contact"):
         table = mc.SCENES[scene]
         plant = mc.plant_for(task, table)
@@ -231,6 +314,29 @@ def test_harness_constants_fit_the_panda_unchanged():
         assert c == mc.COMPLIANCE * (table.solref[0] / 0.02) ** 2
     d = module["dynamics"](q=mc.Q0, q_dot=np.zeros(7))
     assert mc.null_damping_gain(d["M"], d["J"]) == mc.TAU_0
+
+
+def test_integrator_bound_covers_the_payload_at_a_small_force(monkeypatch):
+    """REAL_Z_MAX is the model error's, not a share of f_d (R2): with the 0.5 kg payload the
+    controller does not model (4.9 N into the table) and f_d = 1 N, the integral settles at
+    k_i z = -4.9 N (z = -0.98 N s, inside 2 N s) and the force at 1 N (1.02 N over the last
+    0.1 s of 1.6 s); the bound scaled to f_d (k_i z_max = 1 N) caps z at -0.2 N s and holds
+    f_d + (4.9 - 1) N / (1 + k_p) = 4.25 N."""
+    task = load_task(ROOT / "tasks" / "panda_plane.toml")
+    module = load(ROOT / "generated" / "panda_plane")
+    scene = "mu=0, +0.5 kg payload"
+    weight = mc.SCENES[scene].payload * 9.81  # N
+
+    def run() -> tuple[float, float]:
+        log = mc.slide(module, task, "real", mc.SCENES[scene], scene, 1.6, f_d=1.0).log
+        return float(log["f_n"][-100:].mean()), float(np.array(log["z"])[-1, 0])
+
+    f, z = run()
+    assert abs(f - 1.0) < 0.05 and z == pytest.approx(-weight / mc.FORCE_KI, rel=0.02)
+    monkeypatch.setattr(mc, "REAL_Z_MAX", mc.REAL_Z_MAX * 1.0 / mc.F_D)
+    f, z = run()
+    assert z == pytest.approx(-mc.REAL_Z_MAX[0]) and f == pytest.approx(
+        1.0 + (weight - mc.FORCE_KI * mc.REAL_Z_MAX[0]) / (1 + mc.FORCE_KP), abs=0.05)
 
 
 def test_null_damping_scaled_into_the_sampled_region():

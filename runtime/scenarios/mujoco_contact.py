@@ -102,6 +102,11 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # damping region ends at 2; the Panda's start pose: 0.66).
 REAL_SPAN = 1.5
 REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
+# REAL_Z_MAX (R2): at alpha = alpha_d the integral supplies the model error, k_i z = -eps (the
+# 0.5 kg payload's 4.9 N along the normal), whatever the desired force, so the bound is the
+# scene's largest eps (twice the payload's), not a share of f_d: scaled to f_d it would cap
+# k_i z at 1 N at f_d = 1 N and hold the payload press at 4.25 N. The windup during a loss
+# grows as f_d t anyway (e = alpha_d), and the loss rule freezes z (held = 0).
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
 REAL_K_T = 1.0
 # Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE f_d
@@ -147,18 +152,23 @@ def span_scale(W: np.ndarray, d: np.ndarray, scaled: np.ndarray, span: float) ->
     return max(x, 0.0) ** 2
 
 
-def real_gains(N: np.ndarray, Lambda_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(d_f, k_f at F_D) of ``real`` (3 each: N s/m, N m s/rad, N m s/rad; N/m, N m/rad,
-    N m/rad): K_V m_n on N's force column, m_n = 1 / Phi_11 (kg), Phi = N^T Lambda_0^-1 N;
-    on the two tilts k_i = REAL_K_i c^2 and d_i = 2 sqrt(k_i / Phi_ii) (zeta = 1, R1), c the
-    ``span_scale`` factor on the unscaled critical dampings for REAL_SPAN (tick_000_real's
-    stability output, derive/proofs/real_contact.py, is the same row sum; c = 1 on the
-    Panda)."""
+def real_gains(N: np.ndarray, Lambda_0: np.ndarray,
+               f_d: float = F_D) -> tuple[np.ndarray, np.ndarray]:
+    """(d_f, k_f) of ``real`` at the desired normal force f_d (N, >= 0; 3 each: N s/m,
+    N m s/rad, N m s/rad; N/m, N m/rad, N m/rad): K_V m_n on N's force column, m_n =
+    1 / Phi_11 (kg), Phi = N^T Lambda_0^-1 N; on the two tilts k_i = REAL_K_i (f_d / F_D) c^2
+    (the couple a face resists grows with its normal force) and d_i = 2 sqrt(k_i / Phi_ii)
+    (zeta = 1 at every f_d, R1; both 0 at f_d = 0, the ramp's first tick), c the
+    ``span_scale`` factor on those critical dampings for REAL_SPAN (tick_000_real's stability
+    output, derive/proofs/real_contact.py, is the same row sum; c = 1 on the Panda)."""
+    if not (np.isfinite(f_d) and f_d >= 0):
+        raise ValueError(f"f_d must be finite and >= 0 N, got {f_d}")
     Phi = N.T @ np.linalg.solve(Lambda_0, N)
-    d0 = np.concatenate([[K_V / float(Phi[0, 0])], 2 * np.sqrt(REAL_K[1:] / np.diag(Phi)[1:])])
+    k = REAL_K * (f_d / F_D)
+    d0 = np.concatenate([[K_V / float(Phi[0, 0])], 2 * np.sqrt(k[1:] / np.diag(Phi)[1:])])
     tilt = np.array([False, True, True])
     c = np.where(tilt, span_scale(Phi, d0, tilt, REAL_SPAN), 1.0)
-    return d0 * c, REAL_K * c ** 2
+    return d0 * c, k * c ** 2
 
 
 def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -369,12 +379,17 @@ class Path2D:
 
 @dataclass
 class Run:
-    """One controller in one scene: the log per tick and the figures (module docstring)."""
+    """One controller in one scene: the log per tick, the figures (module docstring) and the
+    settings ``slide`` derived at the start: m_n (kg, the effective mass along the table
+    normal from the generated ``dynamics``), v_touch (m/s, the arrival speed), impact (N,
+    2 m_n v_touch / tau_c), touch (N, ``touch_threshold``), deflection (m, the loss rule's
+    threshold) and d_0 (N m s/rad, ``null_damping_gain``)."""
 
     controller: str
     scene: str
     log: Log
     figures: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, float] = field(default_factory=dict)
 
 
 def _operational(M: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -472,7 +487,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
     dyn0 = module["dynamics"](q=plant.state().q, q_dot=plant.state().v)
     m_n = 1.0 / float(n @ (dyn0["J"] @ np.linalg.solve(dyn0["M"], dyn0["J"].T))[:3, :3] @ n)
     v_touch = touchdown_speed(m_n, table, f_d) if guard else DESCENT
-    touch = touch_threshold(f_d, 2 * m_n * v_touch / table.solref[0])  # N, the impact Z v
+    impact = 2 * m_n * v_touch / table.solref[0]  # N: the impact Z v (R5)
+    touch = touch_threshold(f_d, impact)
     deflection = compliance(table, float(plant.mj.body_invweight0[plant.body_id, 0])) * f_d \
         + LOSS_FLOOR  # m: the loss threshold (R4)
     d_0 = null_damping_gain(dyn0["M"], dyn0["J"])  # N m s/rad
@@ -539,14 +555,14 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
-            d_f, k_f = real_gains(c["N"], Lambda_0)
+            d_f, k_f = real_gains(c["N"], Lambda_0, f_d_t)
             try:
                 out = module["tick_000_real"](
                     q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
                     alpha_d=np.array([f_d_t, 0.0, 0.0]), z=z,
                     k_p=np.full(r, FORCE_KP), k_i=np.full(r, FORCE_KI), dt=np.array([DT]),
                     Phi_e=zeros66, b_e=zeros6, A=eye6, B=eye6, theta_dot_prime_u=u,
-                    tau_0=-d_0 * x.v, e_x=e, d_f=d_f, k_f=k_f * f_d_t / F_D, z_max=REAL_Z_MAX,
+                    tau_0=-d_0 * x.v, e_x=e, d_f=d_f, k_f=k_f, z_max=REAL_Z_MAX,
                     k_t=np.array([REAL_K_T]),
                     held=np.full(r, float(held)))
                 z, tau, Lambda_0 = out["z_next"], out["tau"], out["Lambda_0"]
@@ -604,7 +620,8 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
             break
         plant.step(tau)
         p_prev = p
-    run = Run(controller, scene, log)
+    run = Run(controller, scene, log, settings=dict(
+        m_n=m_n, v_touch=v_touch, impact=impact, touch=touch, deflection=deflection, d_0=d_0))
     run.figures = figures(log, refusals, touchdown.get("t"), f_d)
     run.figures["losses"] = float(losses)
     run.figures["saturated"] = float(saturated)
