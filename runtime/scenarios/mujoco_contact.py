@@ -88,8 +88,9 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # stiffness on the tilts about the table's orientation (none along the normal, where the
 # force is controlled), ramped in with the desired force (the couple a face resists grows
 # with its normal force; full stiffness at touchdown turned a sagging payload's 0.03 degrees
-# into a 10.8 N spike), integrator bounds (10 N and 0.5 N m of integral action at k_i = 5),
-# the whole measured tangential wrench compensated, no held object (Lambda_0o = 0).
+# into a 10.8 N spike) and the tilts' damping with its square root (zeta = 1 throughout),
+# integrator bounds (10 N and 0.5 N m of integral action at k_i = 5), the whole measured
+# tangential wrench compensated, no held object (Lambda_0o = 0).
 # The normal column's damping is the OSC's, Lambda_nn k_v (R1, "The normal damping"):
 # d_n = K_V m_n, m_n = 1 / Phi_11 the effective mass along N's force column (Phi = N^T
 # Lambda_0^-1 N from the tick's own Lambda_0), so the normal velocity decays at K_V like the
