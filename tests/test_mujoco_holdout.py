@@ -133,6 +133,24 @@ def test_real_gains_keep_the_pandas_constants():
     assert np.array_equal(K, mc.IMPEDANCE_K) and np.array_equal(D, mc.IMPEDANCE_D)
 
 
+@pytest.mark.parametrize("name", ROBOTS)
+def test_ramp_start_gains_accepted(robots, name):
+    """The ramp's first tick (f_d = 0): real_gains gives the tilts k = d = 0 (the normal's
+    K_V m_n kept) and tick_000_real accepts them (status 0: the sampled conditions hold at
+    d = k = 0); a negative or NaN f_d raises naming it."""
+    task, module, q0 = robots[name]
+    Lam, N = _lambda_and_N(module, q0, task.robot.model.nv)
+    d_f, k_f = mc.real_gains(N, Lam, 0.0)
+    assert np.array_equal(d_f[1:], [0.0, 0.0]) and np.array_equal(k_f, [0.0, 0.0, 0.0])
+    assert d_f[0] == mc.real_gains(N, Lam)[0][0] > 0
+    fn = module["tick_000_real"]
+    fn(**{**_tick_inputs(module, task, q0, d_f, k_f), "alpha_d": np.zeros(3)})
+    assert fn.last_status == 0
+    for bad in (-1e-9, float("nan")):
+        with pytest.raises(ValueError, match="f_d must be finite and >= 0"):
+            mc.real_gains(N, Lam, bad)
+
+
 @pytest.mark.parametrize("controller", ["real", "impedance"])
 def test_slide_runs_on_a_ur10(robots, controller):
     """1.2 s: the approach, touchdown and the press; the old gains refused every tick (real)
