@@ -18,6 +18,22 @@ import test_status as ts
 STEPS = 1 - np.logspace(0, -16, 321)
 
 
+def samples_toward_singular(task: str, fn_name: str, seed: int, steps: np.ndarray) -> list[dict]:
+    """The valid sample ``seed`` of ``fn_name`` moved to its singular recipe, one input dict
+    per t in ``steps`` ((1 - t) sample + t recipe; q's (cos, sin) pairs renormalised)."""
+    fn = ts.function(task, fn_name)
+    base = ts.valid_inputs(fn, seed)[0]
+    target = ts.pivot_recipe(task, fn_name)(base)
+    samples = []
+    for t in steps:
+        values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
+                  for k in base}
+        if "q" in values:
+            values["q"] = ts.unit_pairs(task, values["q"])
+        samples.append(values)
+    return samples
+
+
 def walk(task: str, fn_name: str, seeds: int = 3) -> dict[str, float]:
     """The largest law |tau_unsaturated| (N m|N) at a status >= 0 ("accepted") and at status 0
     ("ok"), below ("band") and at or above ("above") the near-singular threshold."""
@@ -27,15 +43,7 @@ def walk(task: str, fn_name: str, seeds: int = 3) -> dict[str, float]:
     law_port, pivot_port = outs["tau_unsaturated"], outs["pivot_ratio"]
     worst = dict.fromkeys(("band accepted", "band ok", "above accepted", "above ok"), 0.0)
     for seed in range(seeds):
-        base = ts.valid_inputs(fn, seed)[0]
-        target = ts.pivot_recipe(task, fn_name)(base)
-        samples = []
-        for t in STEPS:
-            values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
-                      for k in base}
-            if "q" in values:
-                values["q"] = ts.unit_pairs(task, values["q"])
-            samples.append(values)
+        samples = samples_toward_singular(task, fn_name, seed, STEPS)
         status, out = ts.c_batch(task, fn, samples)
         pivot = out[:, pivot_port.offset]
         law = np.abs(out[:, law_port.offset:law_port.offset + law_port.size]).max(axis=1)

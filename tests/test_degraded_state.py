@@ -359,15 +359,7 @@ def test_a_one_over_ratio_law_is_degraded_at_its_own_threshold(task, fn_name):
     near = ts.near_threshold(task, fn_name)
     assert near == contract.near_singular_threshold(1.0) == 1e-3
     outs = {p.name: p for p in fn.outputs}
-    base = ts.valid_inputs(fn, 0)[0]
-    target = ts.pivot_recipe(task, fn_name)(base)
-    samples = []
-    for t in safety_probe.STEPS[::2]:
-        values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
-                  for k in base}
-        if "q" in values:
-            values["q"] = ts.unit_pairs(task, values["q"])
-        samples.append(values)
+    samples = safety_probe.samples_toward_singular(task, fn_name, 0, safety_probe.STEPS[::2])
     status, out = ts.c_batch(task, fn, samples)
     kernel = [ts._kernel(task, fn_name)(**values) for values in samples]
     ratio = np.array([float(k["pivot_ratio"]) for k in kernel])
