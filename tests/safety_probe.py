@@ -71,15 +71,9 @@ def exponent(task: str, fn_name: str, seed: int, steps: np.ndarray = STEPS
     """(p of |tau_unsaturated| ~ ratio^-p, a least-squares fit in log-log over ratios in
     [1e-10, 1e-5] along the walk of valid sample ``seed``, on the kernel (no wrapper: refused
     rows are not zeroed); the largest law at ratios in [1e-6, 1e-4))."""
-    fn, kernel = ts.function(task, fn_name), ts._kernel(task, fn_name)
-    base = ts.valid_inputs(fn, seed)[0]
-    target = ts.pivot_recipe(task, fn_name)(base)
+    kernel = ts._kernel(task, fn_name)
     ratio, law = [], []
-    for t in steps:
-        values = {k: (1 - t) * np.asarray(base[k], float) + t * np.asarray(target[k], float)
-                  for k in base}
-        if "q" in values:
-            values["q"] = ts.unit_pairs(task, values["q"])
+    for values in samples_toward_singular(task, fn_name, seed, steps):
         out = kernel(**values)
         ratio.append(float(out["pivot_ratio"]))
         law.append(float(np.abs(np.asarray(out["tau_unsaturated"])).max()))

@@ -236,6 +236,9 @@ def test_the_force_integral_with_a_late_force_needs_k_ia_dt_below_1(pairs):
     assert abs(e[-1]) < 1e-7 * abs(e[0])
     with pytest.raises(InputError, match="K_IA_stability"):
         de.plate_preload(module, task, 1200.0, duration=0.01, sensor="late")
+    for sensor in ("sampled", "lat"):  # its recurrence models "same" and "late" only
+        with pytest.raises(ValueError, match="sensor"):
+            de.plate_preload(module, task, 5.0, duration=0.01, sensor=sensor)
 
 
 def test_the_plate_s_K_error_decays_as_the_sampled_pd(pairs):

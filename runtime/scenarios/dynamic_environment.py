@@ -583,6 +583,8 @@ def plate_preload(module: GeneratedModule, task: Task, K_IA: float, duration: fl
 
     import sympy as sp
 
+    if sensor not in ("same", "late"):  # the recurrence below models these two only
+        raise ValueError(f"sensor must be 'same' or 'late' for plate_preload, got {sensor!r}")
     spec = task.environment
     if spec is None or spec.d != 1:
         raise ValueError(f"task '{task.name}': plate_preload needs one dynamic coordinate")
