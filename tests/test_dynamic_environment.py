@@ -391,9 +391,51 @@ def test_force_integral_is_clamped_held_and_checked(tasks, modules, states):
             fn(**dict(base, **{port: bad}))
     inside = fn(**dict(base, z_A=np.zeros(1), K_IA=np.array([[999.0]])))
     assert inside["K_IA_stability"][0] == pytest.approx(1e-3, rel=1e-9)
+    with pytest.raises(InputError, match="'dt'") as dt_refused:  # the same state's tau_safe
+        fn(**dict(base, dt=np.zeros(1)))
+    tau_safe = dt_refused.value.kept["tau_safe"]
+    assert np.isfinite(tau_safe).all() and np.abs(tau_safe).max() > 1.0
     for K_IA in (1000.0, 1200.0):
-        with pytest.raises(InputError, match="K_IA_stability"):
+        with pytest.raises(InputError, match="K_IA_stability") as refused:
             fn(**dict(base, K_IA=np.array([[K_IA]])))
+        assert fn.last_status == STATUS_BY_LABEL["INVALID_INPUT"].code
+        np.testing.assert_array_equal(refused.value.kept["tau_safe"], tau_safe)
+    # the C's refusal in a batch (fuzz's _stable_integral keeps K_IA inside the region, so the
+    # C-vs-kernel comparison never sees it): dt lambda_max(K_IA) = 1.2 next to 0.999
+    stacked = {k: np.stack([np.asarray(v, float)] * 2) for k, v in base.items()}
+    stacked["K_IA"] = np.array([[[999.0]], [[1200.0]]])
+    out = fn.batch(raise_on_error=False, **stacked)
+    np.testing.assert_array_equal(fn.last_batch_status, [STATUS_BY_LABEL["OK"].code,
+                                                         STATUS_BY_LABEL["INVALID_INPUT"].code])
+    np.testing.assert_array_equal(out["tau_safe"][1], tau_safe)
+    for name_out, value in out.items():
+        if name_out != "tau_safe":
+            assert not value[1].any(), name_out  # a refused element's outputs are zero
+    assert out["K_IA_stability"][0, 0] == pytest.approx(1e-3, rel=1e-9)
+
+
+def test_k_ia_stability_is_positive_iff_dt_lambda_max_below_1():
+    """K_IA_stability's expression (derive level: the smallest LDLᵀ pivot of I − Δt K_IA, as
+    ``_active_force_reference`` builds it) for d = 2 and 3, where no committed task reaches
+    it in C: on seeded random SPD K_IA, > 0 iff Δt λ_max(K_IA) < 1 (numpy's eigenvalues), and
+    inside, >= 1 − Δt λ_max (each pivot a Schur complement of a positive definite matrix)."""
+    import casadi as cs
+
+    from hybridgen.derive.linalg import Cholesky
+
+    rng = np.random.default_rng(3)
+    for d in (2, 3):
+        K, dt = cs.SX.sym("K", d, d), cs.SX.sym("dt")
+        pivot = cs.Function("pivot", [K, dt], [Cholesky(cs.SX.eye(d) - dt * K).min_pivot])
+        for _ in range(300):
+            A = rng.normal(size=(d, d))
+            K_v = A @ A.T + 1e-3 * np.eye(d)
+            top = np.linalg.eigvalsh(K_v).max()
+            dt_v = rng.uniform(0.5, 1.5) / top  # dt lambda_max in [0.5, 1.5)
+            p = float(pivot(K_v, dt_v))
+            assert (p > 0) == (dt_v * top < 1), (K_v, dt_v, p)
+            if dt_v * top < 1:  # positive definite: each pivot a Schur complement >= λ_min
+                assert p >= 1 - dt_v * top - 1e-12, (K_v, dt_v, p)
 
 
 @pytest.mark.parametrize("name", ["ur5_crank", "ur5_spring_plate"])

@@ -175,8 +175,11 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
 
 
 # Function kind -> inputs a condition output bounds (the force loop's gains: its stability
-# region), which an overflow test cannot scale without a refusal first.
-BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i")}
+# region; 003's force integral: K_IA_stability = min pivot of I - dt K_IA), which scaled by
+# 1e200 leave that region: the overflow test accepts INVALID_INPUT for these ports only (dt
+# is also range-checked, so never scaled there).
+BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i"), "force_control": ("K_IA", "dt"),
+                        "tick_003_force": ("K_IA", "dt")}
 # Function kind -> inputs that scaled by 1e200 are refused SINGULAR (outputs zero): the SCARA
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
@@ -977,8 +980,6 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
             continue  # a range input scaled by 1e200 is refused by its range check
         if port.name == "q" and _continuous(task):
             continue  # (cos, sin) pairs scaled by 1e200 are refused by unit_pairs
-        if port.name in BOUNDED_BY_CONDITION.get(fn_name, ()):
-            continue  # scaled by 1e200 it leaves its condition's region: INVALID_INPUT
         samples = [{**values, port.name: values[port.name] * 1e200}
                    for values in valid_inputs(fn)]
         status, out = c_batch(task, fn, samples)
@@ -990,9 +991,14 @@ def test_overflowing_input_gives_nonfinite_output(task, fn_name):
         # (q or u_d at 1e200 wraps to a rotation error near pi: the guard zeroes the pivot)
         high = near_threshold(task, fn_name)
         assert (pivot[status == CODE["SINGULAR"]] < high).all(), (port.name, status, pivot)
-        # a condition output (a gain region) may refuse the scaled gain: INVALID_INPUT
-        conditioned = [CODE["INVALID_INPUT"]] if any(
-            "condition" in p["checks"] for p in fn.spec["outputs"]) else []
+        # a port a condition output bounds (a gain region) may be refused scaled: INVALID_INPUT,
+        # every output zero but tau_safe
+        bounded = port.name in BOUNDED_BY_CONDITION.get(fn_name, ())
+        conditioned = [CODE["INVALID_INPUT"]] if bounded else []
+        refused = status == CODE["INVALID_INPUT"]
+        if bounded and refused.any():
+            assert_refused(status[refused], out[refused], "INVALID_INPUT", fn,
+                           [v for v, r in zip(samples, refused, strict=True) if r])
         singular = port.name in SINGULAR_WHEN_SCALED.get(fn_name, ())
         if singular:
             assert_refused(status, out, "SINGULAR", fn, samples)
