@@ -327,6 +327,37 @@ def test_force_integral_with_a_late_force_needs_k_i_dt_below_1():
                                      for a, b in zip(kF2, kI2, strict=True))) == 0
 
 
+def test_force_integral_late_with_non_commuting_gains_is_sampled_not_proved():
+    """The per-component Jury region above is proved for commuting (diagonal) K_F, K_I only. For
+    symmetric 2 x 2 K_F, K_I that do not commute, the late loop's F (the same derivation,
+    general symmetric entries) on 2000 seeded pairs with |eig K_F| < 1 and 0 < eig(dt K_I) < 1
+    (rotated apart by a random angle each) has spectral radius < 1 (the review's 200 000 pairs:
+    <= 0.99999): evidence, not a proof, that |eig K_F| < 1 with dt lambda_max(K_I) < 1
+    suffices there too."""
+    import numpy as np
+
+    f, g, dt = sp.symbols("f0:3", real=True), sp.symbols("g0:3", real=True), sp.Symbol("dt")
+    K_F = sp.Matrix([[f[0], f[1]], [f[1], f[2]]])
+    K_I = sp.Matrix([[g[0], g[1]], [g[1], g[2]]])
+    _, F = dlm.force_integral_loop_late(K_F, K_I, dt)
+    F_of = sp.lambdify([*f, *g, dt], F, "numpy")
+    rng = np.random.default_rng(7)
+
+    def symmetric(low: float, high: float) -> np.ndarray:
+        c, s = np.cos(a := rng.uniform(0, np.pi)), np.sin(a)
+        R = np.array([[c, -s], [s, c]])
+        return R @ np.diag(rng.uniform(low, high, 2)) @ R.T
+
+    worst, non_commuting = 0.0, 0
+    for _ in range(2000):
+        KF, G = symmetric(-1, 1), symmetric(0, 1)  # G = dt K_I, dt = 1 ms
+        non_commuting += np.abs(KF @ G - G @ KF).max() > 1e-3
+        F_v = np.array(F_of(KF[0, 0], KF[0, 1], KF[1, 1], *(1e3 * G[[0, 0, 1], [0, 1, 1]]),
+                            1e-3), float)
+        worst = max(worst, float(np.abs(np.linalg.eigvals(F_v)).max()))
+    assert non_commuting > 1500
+    assert 0.99 < worst < 1.0, worst
+
 def test_error_dynamics_and_gain_conditions():
     """(21) + (24): e_K'' + K_V e_K' + K_P e_K = 0; (23) + (26): the same with K_PD, K_VD;
     (21) + (24), (25): (I + K_FR) e_lambdaR = 0, (I + K_FA) e_lambdaA = 0. Characteristic

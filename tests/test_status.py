@@ -174,12 +174,21 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
     return samples
 
 
-# Function kind -> inputs a condition output bounds (the force loop's gains: its stability
-# region; 003's force integral: K_IA_stability = min pivot of I - dt K_IA), which scaled by
-# 1e200 leave that region: the overflow test accepts INVALID_INPUT for these ports only (dt
-# is also range-checked, so never scaled there).
-BOUNDED_BY_CONDITION = {"force_loop": ("k_p", "k_i"), "force_control": ("K_IA", "dt"),
-                        "tick_003_force": ("K_IA", "dt")}
+# Function kind -> inputs a condition output bounds, which scaled by 1e200 leave its region:
+# the overflow test accepts INVALID_INPUT for these ports only (measured on the committed
+# tasks). 000's force loop and ticks: ``stability`` (k_p, k_i; the real ticks' Phi_e, d_f,
+# k_f), ``rotation`` (R_d, also 004's tick); 002's ``gain_margin``; 003's force integral: ``K_IA_stability``,
+# the min pivot of I - dt K_IA (dt is range-checked, so never scaled); the wrist's
+# ``rotation`` (R_e).
+_TICK_000, _TICK_000_PD = ("k_p", "k_i"), ("k_p", "k_i", "R_d")
+BOUNDED_BY_CONDITION = {
+    "force_loop": _TICK_000, "tick_000": _TICK_000, "tick_000_special": _TICK_000,
+    "tick_000_real": _TICK_000 + ("Phi_e", "d_f", "k_f"), "tick_000_pd": _TICK_000_PD,
+    "tick_000_pd_lambda": _TICK_000_PD, "tick_004": ("R_d",),
+    "parallel_inverse_dynamics": ("m_d", "k_I"),
+    "parallel_output_feedback": ("k_P", "k_D", "k_I", "beta"),
+    "force_control": ("K_IA", "dt"), "tick_003_force": ("K_IA", "dt"),
+    "wrist_control": ("R_e",), "wrist_tick": ("R_e",)}
 # Function kind -> inputs that scaled by 1e200 are refused SINGULAR (outputs zero): the SCARA
 # quills at 1e200 m put p x h of the hinge twists at 1e200, G^T G overflows in the pivot's scale.
 SINGULAR_WHEN_SCALED = dict.fromkeys(
