@@ -177,9 +177,9 @@ def valid_inputs(fn: GeneratedFunction, seed: int = 0) -> list[dict[str, np.ndar
 # Function kind -> inputs a condition output bounds, which scaled by 1e200 leave its region:
 # the overflow test accepts INVALID_INPUT for these ports only (measured on the committed
 # tasks). 000's force loop and ticks: ``stability`` (k_p, k_i; the real ticks' Phi_e, d_f,
-# k_f), ``rotation`` (R_d, also 004's tick); 002's ``gain_margin``; 003's force integral: ``K_IA_stability``,
-# the min pivot of I - dt K_IA (dt is range-checked, so never scaled); the wrist's
-# ``rotation`` (R_e).
+# k_f), ``rotation`` (R_d, also 004's tick); 002's ``gain_margin``; 003's force integral:
+# ``K_IA_stability``, the min pivot of I - dt K_IA (dt is range-checked, so never scaled);
+# the wrist's ``rotation`` (R_e).
 _TICK_000, _TICK_000_PD = ("k_p", "k_i"), ("k_p", "k_i", "R_d")
 BOUNDED_BY_CONDITION = {
     "force_loop": _TICK_000, "tick_000": _TICK_000, "tick_000_special": _TICK_000,
