@@ -225,7 +225,8 @@ def test_the_force_integral_with_a_late_force_needs_k_ia_dt_below_1(pairs):
     −(1 + K_FA) K_IA z_A[k] − K_FA e_A[k−1] − Δ (docs/003's derivation; Schur iff
     K_IA dt < 1 at K_FA = 0.5) to 2e-5 of its start (4e-6 measured) at K_IA = 5 and 800
     s^-1 and converges (800: |l| = 0.837, 3e-8 of the start after 0.1 s); K_IA = 1200 s^-1,
-    which diverged to ~100 N before the check, is refused naming K_IA (its condition output
+    which before the check fell into a ±18.9 N, 250 Hz limit cycle bounded only by the clamp
+    (docs/003), is refused naming K_IA (its condition output
     K_IA_stability = 1 − dt K_IA)."""
     module, task = pairs["ur5_spring_plate"]
     for K_IA, duration in ((5.0, 0.3), (800.0, 0.1)):
