@@ -104,7 +104,8 @@ def test_tilt_loop_damping_ratio_at_the_start(robots, name, f_d):
     (which uses the diagonal) leaves out, at f_d = 10 N and 1 N: the modal damping ratios
     within 5 % of 1 (the Panda's 0.969 and 1.029 from Phi_23 = 2.0 (kg m^2)^-1, the UR10's
     and the Jaco's 1.000; the former fixed 40 N m s/rad: 1.5-13; the damping of 10 N at
-    1 N, before it followed f_d: 3.1-3.3)."""
+    1 N, before it followed f_d: 3.1-3.3); during the ramp (stiffness times ramp, damping
+    kept) they are those over sqrt(ramp), 2 at a quarter of f_d (>= 1, the safe side)."""
     if name == "panda_plane":
         task, module = load_task(ROOT / "tasks" / "panda_plane.toml"), load(
             ROOT / "generated" / "panda_plane")
@@ -116,6 +117,9 @@ def test_tilt_loop_damping_ratio_at_the_start(robots, name, f_d):
     P = (N.T @ np.linalg.solve(Lam, N))[1:, 1:]
     zeta = _modal_damping_ratios(P, k_f[1:], d_f[1:])
     assert np.all(np.abs(zeta - 1) < 0.05), zeta
+    d_r, k_r = mc.real_gains(N, Lam, f_d, 0.25)
+    assert np.array_equal(d_r, d_f)
+    assert _modal_damping_ratios(P, k_r[1:], d_r[1:]) == pytest.approx(2 * zeta, rel=1e-9)
 
 
 def test_real_gains_keep_the_pandas_constants():
@@ -135,20 +139,26 @@ def test_real_gains_keep_the_pandas_constants():
 
 @pytest.mark.parametrize("name", ROBOTS)
 def test_ramp_start_gains_accepted(robots, name):
-    """The ramp's first tick (f_d = 0): real_gains gives the tilts k = d = 0 (the normal's
-    K_V m_n kept) and tick_000_real accepts them (status 0: the sampled conditions hold at
-    d = k = 0); a negative or NaN f_d raises naming it."""
+    """The ramp's first tick (ramp = 0) at f_d = 10 N and 1 N: real_gains gives the tilts
+    k = 0 and the damping of the held f_d (> 0: the tilts are damped from touchdown; damping
+    that followed the ramp left them free, +3.73 N touchdown overshoot at mu = 1 stiff) and
+    tick_000_real accepts them (status 0); a negative or NaN f_d, a ramp outside [0, 1]
+    raise naming it."""
     task, module, q0 = robots[name]
     Lam, N = _lambda_and_N(module, q0, task.robot.model.nv)
-    d_f, k_f = mc.real_gains(N, Lam, 0.0)
-    assert np.array_equal(d_f[1:], [0.0, 0.0]) and np.array_equal(k_f, [0.0, 0.0, 0.0])
-    assert d_f[0] == mc.real_gains(N, Lam)[0][0] > 0
     fn = module["tick_000_real"]
-    fn(**{**_tick_inputs(module, task, q0, d_f, k_f), "alpha_d": np.zeros(3)})
-    assert fn.last_status == 0
+    for f_d in (mc.F_D, 1.0):
+        d_f, k_f = mc.real_gains(N, Lam, f_d, 0.0)
+        assert np.array_equal(k_f, [0.0, 0.0, 0.0])
+        assert np.array_equal(d_f, mc.real_gains(N, Lam, f_d)[0]) and np.all(d_f > 0)
+        fn(**{**_tick_inputs(module, task, q0, d_f, k_f), "alpha_d": np.zeros(3)})
+        assert fn.last_status == 0
     for bad in (-1e-9, float("nan")):
         with pytest.raises(ValueError, match="f_d must be finite and >= 0"):
             mc.real_gains(N, Lam, bad)
+    for bad in (-1e-9, 1.0 + 1e-9, float("nan")):
+        with pytest.raises(ValueError, match="ramp must be finite and in"):
+            mc.real_gains(N, Lam, mc.F_D, bad)
 
 
 @pytest.mark.parametrize("controller", ["real", "impedance"])

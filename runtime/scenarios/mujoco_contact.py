@@ -88,7 +88,9 @@ PAD_INERTIA = np.diag([0.01] * 3 + [1e-6] * 3)
 # stiffness on the tilts about the table's orientation (none along the normal, where the
 # force is controlled), ramped in with the desired force (the couple a face resists grows
 # with its normal force; full stiffness at touchdown turned a sagging payload's 0.03 degrees
-# into a 10.8 N spike) and the tilts' damping with its square root (zeta = 1 throughout),
+# into a 10.8 N spike), the tilts' damping at the task's f_d (zeta = 1 while it is held,
+# 1 / sqrt(ramp) >= 1 during the ramp; damping that followed the ramp left the first tick
+# undamped: touchdown overshoot +3.73 N at mu = 1 stiff, was +0.02 N),
 # integrator bounds (10 N and 0.5 N m of integral action at k_i = 5), the whole measured
 # tangential wrench compensated, no held object (Lambda_0o = 0).
 # The normal column's damping is the OSC's, Lambda_nn k_v (R1, "The normal damping"):
@@ -153,23 +155,27 @@ def span_scale(W: np.ndarray, d: np.ndarray, scaled: np.ndarray, span: float) ->
     return max(x, 0.0) ** 2
 
 
-def real_gains(N: np.ndarray, Lambda_0: np.ndarray,
-               f_d: float = F_D) -> tuple[np.ndarray, np.ndarray]:
-    """(d_f, k_f) of ``real`` at the desired normal force f_d (N, >= 0; 3 each: N s/m,
-    N m s/rad, N m s/rad; N/m, N m/rad, N m/rad): K_V m_n on N's force column, m_n =
-    1 / Phi_11 (kg), Phi = N^T Lambda_0^-1 N; on the two tilts k_i = REAL_K_i (f_d / F_D) c^2
-    (the couple a face resists grows with its normal force) and d_i = 2 sqrt(k_i / Phi_ii)
-    (zeta = 1 at every f_d, R1; both 0 at f_d = 0, the ramp's first tick), c the
-    ``span_scale`` factor on those critical dampings for REAL_SPAN (tick_000_real's stability
-    output, derive/proofs/real_contact.py, is the same row sum; c = 1 on the Panda)."""
+def real_gains(N: np.ndarray, Lambda_0: np.ndarray, f_d: float = F_D,
+               ramp: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """(d_f, k_f) of ``real`` for the task's desired normal force f_d (N, >= 0) at the ramp's
+    share ``ramp`` of it (in [0, 1]: f_d_t / f_d; 3 each: N s/m, N m s/rad, N m s/rad; N/m,
+    N m/rad, N m/rad): K_V m_n on N's force column, m_n = 1 / Phi_11 (kg), Phi = N^T
+    Lambda_0^-1 N; on the two tilts d_i = 2 sqrt(k_i / Phi_ii), k_i = REAL_K_i (f_d / F_D) c^2
+    (the couple a face resists grows with its normal force; zeta = 1 while f_d is held, R1),
+    and the stiffness ramped, k_i ramp (zeta = 1 / sqrt(ramp) >= 1 during the ramp: damped
+    from the first tick at touchdown, where ramp = 0), c the ``span_scale`` factor on the
+    critical dampings for REAL_SPAN (tick_000_real's stability output,
+    derive/proofs/real_contact.py, is the same row sum; c = 1 on the Panda)."""
     if not (np.isfinite(f_d) and f_d >= 0):
         raise ValueError(f"f_d must be finite and >= 0 N, got {f_d}")
+    if not (np.isfinite(ramp) and 0 <= ramp <= 1):
+        raise ValueError(f"ramp must be finite and in [0, 1], got {ramp}")
     Phi = N.T @ np.linalg.solve(Lambda_0, N)
     k = REAL_K * (f_d / F_D)
     d0 = np.concatenate([[K_V / float(Phi[0, 0])], 2 * np.sqrt(k[1:] / np.diag(Phi)[1:])])
     tilt = np.array([False, True, True])
     c = np.where(tilt, span_scale(Phi, d0, tilt, REAL_SPAN), 1.0)
-    return d0 * c, k * c ** 2
+    return d0 * c, k * c ** 2 * ramp
 
 
 def impedance_gains(Lambda: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -556,7 +562,7 @@ def slide(module: GeneratedModule, task: Task, controller: str, table: Table,
         elif controller == "real" and phase != "approach":
             c = module["contact"](q=x.q, q_dot=x.v, v_e=zeros6)
             u = a_d + K_V * (v_d - c["theta"]) + K_P * e - c["T_dot_beta"]
-            d_f, k_f = real_gains(c["N"], Lambda_0, f_d_t)
+            d_f, k_f = real_gains(c["N"], Lambda_0, f_d, f_d_t / f_d)
             try:
                 out = module["tick_000_real"](
                     q=x.q, q_dot=x.v, v_e=zeros6, f_meas=f_meas, Lambda_0o=zeros66,
