@@ -110,6 +110,10 @@ REAL_K = np.array([0.0, 3000.0, 3000.0])  # N/m, N m/rad, N m/rad
 # scene's largest eps (twice the payload's), not a share of f_d: scaled to f_d it would cap
 # k_i z at 1 N at f_d = 1 N and hold the payload press at 4.25 N. The windup during a loss
 # grows as f_d t anyway (e = alpha_d), and the loss rule freezes z (held = 0).
+# The tilt entries (k_i z = 0.5 N m) are a constant, not derived from the pad: its f_n pad_half
+# (0.2 N m at 10 N) is passed by the measured integral in four of the seven scenes (0.18-0.50
+# N m), and a bound s pad_half f_d (s = 0.5-0.9) moves the hop rows by -0.12..+0.03 N, no
+# verdict (docs/real-contact.md, R2).
 REAL_Z_MAX = np.array([2.0, 0.1, 0.1])  # N s, N m s, N m s
 REAL_K_T = 1.0
 # Contact-loss rule (R4, docs/real-contact.md): while the normal force is below LOSS_FORCE f_d
