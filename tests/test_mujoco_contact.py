@@ -262,6 +262,17 @@ def test_touchdown_mode_overshoot_at_most_the_oscs(panda_plane):
     assert real["touchdown_impact"] < mc.F_D < osc["touchdown_impact"], (real, osc)
 
 
+def test_touchdown_tilts_damped_from_the_first_tick(panda_plane):
+    """Touchdown on the stiff contact at mu = 1 (touchdown and press, 1.2 s): with the tilts'
+    damping held at f_d's through the ramp (``real_gains(..., ramp)``, R1) the overshoot
+    stays below 1 % of F_D (measured +0.02 N); a damping that followed the ramp (zero on its
+    first tick) gave +3.73 N, one landing while the pad rocked on an edge."""
+    task, module = panda_plane
+    scene = "mu=1, stiff contact"
+    f = mc.slide(module, task, "real", mc.SCENES[scene], scene, mc.TOUCHDOWN_HORIZON).figures
+    assert abs(f["touchdown_overshoot"]) < 0.01 * mc.F_D, f
+
+
 def test_spread_repetitions_differ_and_report_finite_figures(panda_plane):
     """spread's perturbation (the base joint turned by -/+ SPREAD_STEP / 2: the pad starts
     0.23 mm apart in the table's plane) changes a frictional run: two repetitions of the three
