@@ -232,7 +232,7 @@ def null_damping_gain(M: np.ndarray, J: np.ndarray) -> float:
     min(1, REAL_SPAN / (dt TAU_0 rho)) where rho = rho(M^-1 (1 - J^T J_bar^T)) (1/(kg m^2)),
     the null space's inverse inertia (M: nv x nv, J: 6 x nv); TAU_0 wherever it fits
     (every arm measured: the Panda, UR5, UR10, Jaco, xArm7)."""
-    Lam, J_bar = _operational(M, J)
+    _, J_bar = _operational(M, J)
     rho = float(np.abs(np.linalg.eigvals(
         np.linalg.solve(M, np.eye(M.shape[0]) - J.T @ J_bar.T))).max())
     return TAU_0 * min(1.0, REAL_SPAN / (DT * TAU_0 * rho)) if rho > 0 else TAU_0
@@ -732,6 +732,12 @@ def scene_table(runs: Sequence[Any], cell: Callable[[dict[str, float]], str]) ->
     return "\n".join(lines)
 
 
+def _stopped(f: dict[str, float]) -> bool:
+    """Whether a run's figures ``f`` end before the slide's end (a stop: tilt past 45° or
+    5 cm off the table)."""
+    return f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT
+
+
 def _slide_cell(f: dict[str, float]) -> str:
     """One cell of ``markdown``."""
     cell = (f"{f['force_error_mean']:.3f} / {f['force_error_max']:.2f} N, "
@@ -741,7 +747,7 @@ def _slide_cell(f: dict[str, float]) -> str:
             f"touchdown {f['touchdown_overshoot']:+.2f} N")
     if np.isfinite(f["tip_1deg_at"]):
         cell += f", tilt > 1 deg {f['tip_1deg_at']:.2f} s into the slide"
-    if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:
+    if _stopped(f):
         cell += f", stopped {f['slide_time']:.2f} s into the slide"
     return cell
 
@@ -972,7 +978,7 @@ def _other_cell(f: dict[str, float]) -> str:
             f"{1e3 * f['path_error_mean']:.2f} / {1e3 * f['path_error_max']:.1f} mm, "
             f"{np.degrees(f['tilt_max']):.2f}°, {100 * f['contact_loss']:.0f} %, "
             f"{f['touchdown_overshoot']:+.2f} N")
-    if f["slide_time"] < Path2D(np.zeros(3), np.zeros(3)).duration - 2 * DT:
+    if _stopped(f):
         past = "past 45° " if f["tilt_max"] > np.pi / 4 else ""
         cell += f"; {past}{f['slide_time']:.2f} s into the slide (stopped)"
     return cell

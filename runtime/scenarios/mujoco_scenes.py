@@ -257,11 +257,9 @@ def start_damping(task: Task, plant: MujocoPlant) -> float:
     arm of fewer than six joints: J's first three rows, the position task of ``_baseline``);
     TAU_0 on every scene's robot (the null space's dt TAU_0 rho within REAL_SPAN)."""
     robot = task.robot
-    q = plant.state().q
-    data = robot.model.createData()
-    M = pin.crba(robot.model, data, q)
-    J = pin.computeFrameJacobian(robot.model, data, q, robot.frame_id,
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    x = plant.state()
+    M, _, J, _ = _pinocchio_terms(robot.model, robot.model.createData(), robot.frame_id, x.q,
+                                  x.v)
     return null_damping_gain(M, J[:6 if robot.nv >= 6 else 3])
 
 
